@@ -1,0 +1,432 @@
+//! Emission of unrolled Rust from DAG outputs, with common-subexpression
+//! elimination and operation counting.
+//!
+//! CSE: every non-leaf node reachable from a function's outputs that is used
+//! more than once (a base raised to a power ≥ 2 counts as two uses) is bound
+//! once, in id order (children first), with `let tN = ...;`; everything else
+//! is inlined at its single use. Because of hash-consing, equal
+//! subexpressions are one node, so this binds each of them exactly once.
+//! The operation count is taken while emitting, so it is the number of
+//! floating-point operations in the emitted text (add/sub, mul, div, neg,
+//! elementary-function calls).
+
+use std::collections::HashMap;
+use std::fmt;
+
+use proc_macro2::{Ident, Literal, Span, TokenStream};
+use quote::{format_ident, quote};
+
+use crate::expr::{Ctx, Id, Node, Sym};
+use crate::rational::Rational;
+
+/// How a symbol reaches a generated function.
+#[derive(Clone, Debug)]
+pub enum Input {
+    /// Bound once at the top: `let name = init;`.
+    Local {
+        /// The local's name.
+        name: String,
+        /// Its initialiser, e.g. `x[1]`.
+        init: TokenStream,
+        /// The function argument it reads.
+        arg: &'static str,
+    },
+    /// Used in place, e.g. `p.m23`.
+    Inline {
+        /// The expression.
+        expr: TokenStream,
+        /// The function argument it reads.
+        arg: &'static str,
+    },
+}
+
+impl Input {
+    fn arg(&self) -> &'static str {
+        match self {
+            Input::Local { arg, .. } | Input::Inline { arg, .. } => arg,
+        }
+    }
+}
+
+/// Floating-point operations in emitted code, by kind.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct OpCount {
+    /// additions and subtractions
+    pub add: usize,
+    /// multiplications
+    pub mul: usize,
+    /// divisions
+    pub div: usize,
+    /// negations
+    pub neg: usize,
+    /// elementary function calls (sin, cos, …, powi)
+    pub call: usize,
+}
+
+impl OpCount {
+    /// All operations.
+    pub fn total(&self) -> usize {
+        self.add + self.mul + self.div + self.neg + self.call
+    }
+}
+
+impl fmt::Display for OpCount {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{} ops ({} add, {} mul, {} div, {} neg, {} call)",
+            self.total(),
+            self.add,
+            self.mul,
+            self.div,
+            self.neg,
+            self.call
+        )
+    }
+}
+
+/// The shape of a function's result.
+pub enum Shape {
+    /// `[f64; N]`
+    Vector(Vec<Id>),
+    /// `[[f64; C]; R]`
+    Matrix(Vec<Vec<Id>>),
+    /// `([[f64; C1]; R1], [[f64; C2]; R2])`
+    Pair(Vec<Vec<Id>>, Vec<Vec<Id>>),
+}
+
+impl Shape {
+    fn ids(&self) -> Vec<Id> {
+        match self {
+            Shape::Vector(v) => v.clone(),
+            Shape::Matrix(m) => m.iter().flatten().copied().collect(),
+            Shape::Pair(a, b) => a.iter().chain(b).flatten().copied().collect(),
+        }
+    }
+}
+
+/// One generated function: its item tokens and operation count.
+pub struct EmittedFn {
+    /// Function name.
+    pub name: String,
+    /// The `pub fn` item.
+    pub tokens: TokenStream,
+    /// Operations in its body.
+    pub ops: OpCount,
+}
+
+/// Everything needed to emit one function.
+pub struct FnSpec<'a> {
+    /// Function name.
+    pub name: &'a str,
+    /// Doc comment lines.
+    pub doc: Vec<String>,
+    /// Arguments `(name, type)`, in order.
+    pub args: Vec<(&'static str, TokenStream)>,
+    /// Return type.
+    pub ret: TokenStream,
+    /// What it returns.
+    pub shape: Shape,
+}
+
+#[derive(Clone, Copy, PartialEq, PartialOrd)]
+enum Prec {
+    Sum,
+    Prod,
+    Atom,
+}
+
+struct Emitter<'a> {
+    ctx: &'a Ctx,
+    inputs: &'a HashMap<Sym, Input>,
+    bound: HashMap<Id, Ident>,
+    ops: OpCount,
+}
+
+/// A non-negative `f64` literal (unsuffixed; the context types it).
+pub fn lit(v: f64) -> TokenStream {
+    let l = Literal::f64_unsuffixed(v);
+    quote!(#l)
+}
+
+/// A signed `f64` literal.
+pub fn signed_lit(v: f64) -> TokenStream {
+    if v < 0.0 || (v == 0.0 && v.is_sign_negative()) {
+        let l = Literal::f64_unsuffixed(-v);
+        quote!(-#l)
+    } else {
+        lit(v)
+    }
+}
+
+fn paren(ts: TokenStream, prec: Prec, need: Prec) -> TokenStream {
+    if prec < need {
+        quote!((#ts))
+    } else {
+        ts
+    }
+}
+
+impl Emitter<'_> {
+    fn emit(&mut self, id: Id) -> (TokenStream, Prec) {
+        if let Some(name) = self.bound.get(&id) {
+            return (quote!(#name), Prec::Atom);
+        }
+        match self.ctx.node(id).clone() {
+            Node::Const(r) => {
+                if r.is_negative() {
+                    self.ops.neg += 1;
+                    let l = lit(r.abs().to_f64());
+                    (quote!(-#l), Prec::Prod)
+                } else {
+                    (lit(r.to_f64()), Prec::Atom)
+                }
+            }
+            Node::Sym(s) => match self.inputs.get(&s) {
+                Some(Input::Local { name, .. }) => {
+                    let n = format_ident!("{}", name);
+                    (quote!(#n), Prec::Atom)
+                }
+                Some(Input::Inline { expr, .. }) => (expr.clone(), Prec::Atom),
+                None => panic!(
+                    "internal error: symbol `{}` has no input in this function",
+                    self.ctx.symbol_name(s)
+                ),
+            },
+            Node::Add(c, ts) => self.emit_sum(c, &ts),
+            Node::Mul(fs) => self.emit_product(&fs),
+            Node::Func(f, a) => {
+                self.ops.call += 1;
+                let recv = match self.ctx.as_const(a) {
+                    Some(r) => {
+                        let l = Literal::f64_suffixed(r.to_f64().abs());
+                        if r.is_negative() {
+                            quote!((-#l))
+                        } else {
+                            quote!(#l)
+                        }
+                    }
+                    None => {
+                        let (t, p) = self.emit(a);
+                        paren(t, p, Prec::Atom)
+                    }
+                };
+                let m = format_ident!("{}", f.name());
+                (quote!(#recv.#m()), Prec::Atom)
+            }
+            Node::Share(a) => self.emit(a),
+        }
+    }
+
+    fn emit_sum(&mut self, c: Rational, ts: &[(Id, Rational)]) -> (TokenStream, Prec) {
+        // (negative?, tokens) per term; the first positive term leads.
+        let mut parts: Vec<(bool, TokenStream)> = Vec::new();
+        for (t, w) in ts {
+            let mag = w.abs();
+            let body = if mag.is_one() {
+                let (e, p) = self.emit(*t);
+                paren(e, p, Prec::Prod)
+            } else {
+                self.ops.mul += 1;
+                let l = lit(mag.to_f64());
+                let (e, p) = self.emit(*t);
+                let e = paren(e, p, Prec::Prod);
+                quote!(#l * #e)
+            };
+            parts.push((w.is_negative(), body));
+        }
+        if !c.is_zero() {
+            let constant = (c.is_negative(), lit(c.abs().to_f64()));
+            if c.is_negative() || parts.iter().any(|(neg, _)| !neg) {
+                parts.push(constant);
+            } else {
+                parts.insert(0, constant);
+            }
+        }
+        if let Some(k) = parts.iter().position(|(neg, _)| !neg) {
+            let lead = parts.remove(k);
+            parts.insert(0, lead);
+        }
+        let mut out = TokenStream::new();
+        for (i, (neg, body)) in parts.iter().enumerate() {
+            if i == 0 {
+                if *neg {
+                    self.ops.neg += 1;
+                    out.extend(quote!(-#body));
+                } else {
+                    out.extend(body.clone());
+                }
+            } else {
+                self.ops.add += 1;
+                if *neg {
+                    out.extend(quote!(- #body));
+                } else {
+                    out.extend(quote!(+ #body));
+                }
+            }
+        }
+        let prec = if parts.len() == 1 { Prec::Prod } else { Prec::Sum };
+        (out, prec)
+    }
+
+    /// `b^k` for `k ≥ 1`, as a product chain (or `powi` beyond 4).
+    fn emit_power(&mut self, b: Id, k: i32) -> (TokenStream, Prec) {
+        let (e, p) = self.emit(b);
+        let e = paren(e, p, Prec::Atom);
+        if k == 1 {
+            return (e, Prec::Atom);
+        }
+        if k > 4 {
+            self.ops.call += 1;
+            let kl = Literal::i32_unsuffixed(k);
+            return (quote!(#e.powi(#kl)), Prec::Atom);
+        }
+        self.ops.mul += (k - 1) as usize;
+        let mut out = e.clone();
+        for _ in 1..k {
+            out.extend(quote!(* #e));
+        }
+        (out, Prec::Prod)
+    }
+
+    fn emit_product(&mut self, fs: &[(Id, i32)]) -> (TokenStream, Prec) {
+        let mut num = Vec::new();
+        let mut den = Vec::new();
+        for (b, k) in fs {
+            let part = self.emit_power(*b, k.abs());
+            if *k > 0 {
+                num.push(part);
+            } else {
+                den.push(part);
+            }
+        }
+        let join = |this: &mut Self, parts: Vec<(TokenStream, Prec)>| -> (TokenStream, Prec) {
+            let single = parts.len() == 1;
+            let mut out = TokenStream::new();
+            let mut prec = Prec::Prod;
+            for (i, (e, p)) in parts.into_iter().enumerate() {
+                if single {
+                    prec = p;
+                }
+                if i > 0 {
+                    this.ops.mul += 1;
+                    out.extend(quote!(*));
+                }
+                out.extend(paren(e, p, Prec::Prod));
+            }
+            (out, prec)
+        };
+        let (n, np) = if num.is_empty() {
+            (lit(1.0), Prec::Atom)
+        } else {
+            join(self, num)
+        };
+        if den.is_empty() {
+            return (n, np);
+        }
+        let (d, dp) = join(self, den);
+        self.ops.div += 1;
+        let d = paren(d, dp, Prec::Atom);
+        (quote!(#n / #d), Prec::Prod)
+    }
+}
+
+/// Emits one unrolled function.
+pub fn emit_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> EmittedFn {
+    let outputs = spec.shape.ids();
+    let order = ctx.reachable(&outputs);
+    let mut uses: HashMap<Id, usize> = HashMap::new();
+    for &id in &order {
+        match ctx.node(id) {
+            Node::Mul(fs) => {
+                for (b, k) in fs.iter() {
+                    *uses.entry(*b).or_default() += if k.abs() >= 2 { 2 } else { 1 };
+                }
+            }
+            _ => ctx.for_each_child(id, |c| *uses.entry(c).or_default() += 1),
+        }
+    }
+    for &o in &outputs {
+        *uses.entry(o).or_default() += 1;
+    }
+    let mut em = Emitter {
+        ctx,
+        inputs,
+        bound: HashMap::new(),
+        ops: OpCount::default(),
+    };
+    let mut body = TokenStream::new();
+    // Inputs bound as locals, in symbol order.
+    let mut used_args: Vec<&'static str> = Vec::new();
+    for s in ctx.free_symbols(&outputs) {
+        let input = inputs.get(&s).unwrap_or_else(|| {
+            panic!(
+                "internal error: `{}` is not an input of `{}`",
+                ctx.symbol_name(s),
+                spec.name
+            )
+        });
+        if !used_args.contains(&input.arg()) {
+            used_args.push(input.arg());
+        }
+        if let Input::Local { name, init, .. } = input {
+            let n = format_ident!("{}", name);
+            body.extend(quote!(let #n = #init;));
+        }
+    }
+    let mut temps = 0usize;
+    for &id in &order {
+        let shared = uses.get(&id).copied().unwrap_or(0) >= 2;
+        let leaf = matches!(ctx.node(id), Node::Const(_) | Node::Sym(_));
+        if shared && !leaf {
+            let (e, _) = em.emit(id);
+            let name = format_ident!("t{}", temps);
+            temps += 1;
+            body.extend(quote!(let #name = #e;));
+            em.bound.insert(id, name);
+        }
+    }
+    let mut out_expr = |ids: &[Id]| -> TokenStream {
+        let items: Vec<TokenStream> = ids.iter().map(|&i| em.emit(i).0).collect();
+        quote!([#(#items),*])
+    };
+    let ret_expr = match &spec.shape {
+        Shape::Vector(v) => out_expr(v),
+        Shape::Matrix(m) => {
+            let rows: Vec<TokenStream> = m.iter().map(|r| out_expr(r)).collect();
+            quote!([#(#rows),*])
+        }
+        Shape::Pair(a, b) => {
+            let ra: Vec<TokenStream> = a.iter().map(|r| out_expr(r)).collect();
+            let rb: Vec<TokenStream> = b.iter().map(|r| out_expr(r)).collect();
+            quote!(([#(#ra),*], [#(#rb),*]))
+        }
+    };
+    let args: Vec<TokenStream> = spec
+        .args
+        .iter()
+        .map(|(n, ty)| {
+            let name = if used_args.contains(n) {
+                format_ident!("{}", n)
+            } else {
+                format_ident!("_{}", n)
+            };
+            quote!(#name: #ty)
+        })
+        .collect();
+    let fname = Ident::new(spec.name, Span::call_site());
+    let ret = spec.ret;
+    let docs = spec.doc.iter().map(|d| quote!(#[doc = #d]));
+    let tokens = quote! {
+        #(#docs)*
+        pub fn #fname(#(#args),*) -> #ret {
+            #body
+            #ret_expr
+        }
+    };
+    EmittedFn {
+        name: spec.name.to_string(),
+        tokens,
+        ops: em.ops,
+    }
+}

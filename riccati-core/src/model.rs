@@ -1,0 +1,618 @@
+//! Validation of a parsed arm definition and its lowering to symbolic M, C, G.
+//!
+//! Symbols are registered in a fixed order: joints `q`, velocities `dq`, then
+//! parameters, so that an evaluation environment is `[q.., dq.., params..]`.
+
+use std::collections::HashMap;
+
+use proc_macro2::{Ident, Span};
+
+use crate::error::{Error, Errors};
+use crate::expr::{Ctx, Evaluator, Id};
+use crate::parse::{ArmDef, Expr, Value};
+use crate::rational::Rational;
+
+/// A diagonal or full weight matrix (Q or R), as numbers.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Weight {
+    /// `diag(w)`
+    Diag(Vec<f64>),
+    /// a full symmetric matrix, row-major
+    Full(Vec<Vec<f64>>),
+}
+
+impl Weight {
+    /// The weight as a dense matrix.
+    pub fn dense(&self) -> Vec<Vec<f64>> {
+        match self {
+            Weight::Diag(d) => (0..d.len())
+                .map(|i| (0..d.len()).map(|j| if i == j { d[i] } else { 0.0 }).collect())
+                .collect(),
+            Weight::Full(m) => m.clone(),
+        }
+    }
+}
+
+/// The source text of each model entry, as written (for exports and reports).
+#[derive(Clone, Debug, Default)]
+pub struct SourceText {
+    /// `mass[i][j]` as written.
+    pub mass: Vec<Vec<String>>,
+    /// `coriolis[i][j]` as written, if given.
+    pub coriolis: Option<Vec<Vec<String>>>,
+    /// `gravity[i]` as written, if given.
+    pub gravity: Option<Vec<String>>,
+    /// `potential` as written, if given.
+    pub potential: Option<String>,
+}
+
+/// A validated arm: symbolic M(q), C(q, q̇), G(q) and numeric defaults.
+pub struct Model {
+    /// Module name.
+    pub name: String,
+    /// Doc comment lines.
+    pub docs: Vec<String>,
+    /// Joint names, in order.
+    pub joints: Vec<String>,
+    /// Parameters and their default values, in order.
+    pub params: Vec<(String, f64)>,
+    /// Default Q.
+    pub q_weight: Weight,
+    /// Default R.
+    pub r_weight: Weight,
+    /// The expression arena holding everything below.
+    pub ctx: Ctx,
+    /// Joint symbols.
+    pub q: Vec<Id>,
+    /// Velocity symbols.
+    pub dq: Vec<Id>,
+    /// Parameter symbols.
+    pub p: Vec<Id>,
+    /// M(q), symmetric.
+    pub mass: Vec<Vec<Id>>,
+    /// C(q, q̇).
+    pub coriolis: Vec<Vec<Id>>,
+    /// G(q).
+    pub gravity: Vec<Id>,
+    /// V(q) when given.
+    pub potential: Option<Id>,
+    /// Whether C was derived by Christoffel symbols.
+    pub coriolis_derived: bool,
+    /// Entries as written.
+    pub source: SourceText,
+}
+
+impl Model {
+    /// Degrees of freedom.
+    pub fn dof(&self) -> usize {
+        self.joints.len()
+    }
+}
+
+const RUST_KEYWORDS: &[&str] = &[
+    "as", "async", "await", "break", "const", "continue", "crate", "dyn", "else", "enum", "extern", "false", "fn",
+    "for", "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut", "pub", "ref", "return", "self", "Self",
+    "static", "struct", "super", "trait", "true", "type", "unsafe", "use", "where", "while", "abstract", "become",
+    "box", "do", "final", "macro", "override", "priv", "typeof", "unsized", "virtual", "yield", "try", "gen",
+];
+
+/// Names the generated code uses itself.
+const RESERVED: &[&str] = &["p", "q", "dq", "x", "x_ref", "s", "u", "q_weight", "r_weight", "core", "std"];
+
+fn reserved_reason(name: &str) -> Option<String> {
+    if RUST_KEYWORDS.contains(&name) {
+        return Some(format!("`{name}` is a Rust keyword"));
+    }
+    if RESERVED.contains(&name) {
+        return Some(format!("`{name}` is used by the generated code"));
+    }
+    let mut ch = name.chars();
+    let first = ch.next();
+    if matches!(first, Some('s' | 'S' | 't')) && ch.next().is_some_and(|c| c.is_ascii_digit()) {
+        return Some(format!("`{name}` clashes with the generated code's names (s11.., t0..)"));
+    }
+    if name.starts_with("__") || name.starts_with("r#") {
+        return Some(format!("`{name}` is reserved"));
+    }
+    None
+}
+
+/// Deterministic points for numeric identity checks (symmetry).
+pub(crate) struct Rng(u64);
+
+impl Rng {
+    pub(crate) fn new(seed: u64) -> Rng {
+        Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
+    }
+
+    /// Uniform in [lo, hi).
+    pub(crate) fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        lo + (hi - lo) * ((self.0 >> 11) as f64 / (1u64 << 53) as f64)
+    }
+}
+
+/// Whether two expressions agree at a few deterministic points (relative 1e-12).
+fn numerically_equal(ctx: &Ctx, a: Id, b: Id) -> bool {
+    let ev = Evaluator::new(ctx, &[a, b]);
+    let mut rng = Rng::new(7);
+    (0..8).all(|_| {
+        let env: Vec<f64> = (0..ctx.symbol_count()).map(|_| rng.uniform(0.3, 1.7)).collect();
+        let v = ev.eval(&env);
+        (v[0] - v[1]).abs() <= 1e-12 * (1.0 + v[0].abs().max(v[1].abs()))
+    })
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Scope {
+    /// Joints and parameters (M, G, V).
+    Positions,
+    /// Joints, velocities and parameters (C).
+    States,
+    /// Numbers only (parameter values, weights).
+    Constants,
+}
+
+struct Lowerer<'a> {
+    ctx: &'a mut Ctx,
+    joints: &'a [String],
+    velocities: &'a [String],
+    params: &'a [String],
+}
+
+impl Lowerer<'_> {
+    fn lower(&mut self, e: &Expr, scope: Scope) -> Result<Id, Error> {
+        let id = self.lower_rec(e, scope)?;
+        if let Some(f) = self.ctx.take_fault() {
+            return Err(Error::new(e.span(), f));
+        }
+        Ok(id)
+    }
+
+    fn lower_rec(&mut self, e: &Expr, scope: Scope) -> Result<Id, Error> {
+        Ok(match e {
+            Expr::Num(r, _) => self.ctx.num(*r),
+            Expr::Ident(id) => {
+                let name = id.to_string();
+                let is_joint = self.joints.contains(&name);
+                let is_vel = self.velocities.contains(&name);
+                let is_param = self.params.contains(&name);
+                match scope {
+                    Scope::Constants if is_joint || is_vel || is_param => {
+                        return Err(Error::new(id.span(), format!("expected a number, found `{name}`")));
+                    }
+                    Scope::Positions if is_vel => {
+                        return Err(Error::new(
+                            id.span(),
+                            format!("`{name}` is a velocity; this entry may depend on joints and parameters only"),
+                        ));
+                    }
+                    _ if is_joint || is_vel || is_param => self.ctx.named(&name),
+                    Scope::Constants => {
+                        return Err(Error::new(id.span(), format!("expected a number, found `{name}`")));
+                    }
+                    _ => {
+                        let vel = if scope == Scope::States {
+                            format!(", a velocity ({})", self.velocities.join(", "))
+                        } else {
+                            String::new()
+                        };
+                        let params = if self.params.is_empty() {
+                            "no parameters are declared".to_string()
+                        } else {
+                            format!("a parameter ({})", self.params.join(", "))
+                        };
+                        return Err(Error::new(
+                            id.span(),
+                            format!(
+                                "unknown identifier `{name}`; expected a joint ({}){vel} or {params}",
+                                self.joints.join(", ")
+                            ),
+                        ));
+                    }
+                }
+            }
+            Expr::Neg(a, _) => {
+                let a = self.lower_rec(a, scope)?;
+                self.ctx.neg(a)
+            }
+            Expr::Bin(op, a, b, _) => {
+                let a = self.lower_rec(a, scope)?;
+                let b = self.lower_rec(b, scope)?;
+                match op {
+                    '+' => self.ctx.add2(a, b),
+                    '-' => self.ctx.sub(a, b),
+                    '*' => self.ctx.mul2(a, b),
+                    _ => {
+                        if self.ctx.is_zero(b) {
+                            return Err(Error::new(e.span(), "division by zero"));
+                        }
+                        self.ctx.div(a, b)
+                    }
+                }
+            }
+            Expr::Pow(a, k, _) => {
+                let a = self.lower_rec(a, scope)?;
+                if *k < 0 && self.ctx.is_zero(a) {
+                    return Err(Error::new(e.span(), "zero raised to a negative power"));
+                }
+                self.ctx.pow(a, *k)
+            }
+            Expr::Call(f, a, _) => {
+                let a = self.lower_rec(a, scope)?;
+                self.ctx.func(*f, a)
+            }
+        })
+    }
+
+    fn constant(&mut self, e: &Expr) -> Result<f64, Error> {
+        let id = self.lower(e, Scope::Constants)?;
+        let v = self.ctx.eval(id, &[]);
+        if !v.is_finite() {
+            return Err(Error::new(e.span(), "this value is not a finite number"));
+        }
+        Ok(v)
+    }
+}
+
+/// A list of expressions of a given length, or an error at the list.
+fn vector<'a>(v: &'a Value, len: usize, what: &str, unit: &str) -> Result<Vec<&'a Expr>, Error> {
+    match v {
+        Value::List(items, span) => {
+            if items.len() != len {
+                return Err(Error::new(
+                    *span,
+                    format!("{what} must have {len} entries ({unit}), found {}", items.len()),
+                ));
+            }
+            items
+                .iter()
+                .map(|it| match it {
+                    Value::Expr(e) => Ok(e),
+                    Value::List(_, s) => Err(Error::new(*s, format!("expected a scalar entry of {what}, found a list"))),
+                })
+                .collect()
+        }
+        Value::Expr(e) => Err(Error::new(e.span(), format!("{what} must be a list `[..]` of {len} entries"))),
+    }
+}
+
+/// A `len × len` matrix of expressions, or an error at the offending row.
+fn matrix<'a>(v: &'a Value, len: usize, what: &str, unit: &str) -> Result<Vec<Vec<&'a Expr>>, Error> {
+    match v {
+        Value::List(rows, span) => {
+            if rows.len() != len {
+                return Err(Error::new(
+                    *span,
+                    format!("{what} must be {len}×{len} ({unit}), found {} rows", rows.len()),
+                ));
+            }
+            rows.iter()
+                .enumerate()
+                .map(|(i, r)| match r {
+                    Value::List(items, rspan) if items.len() != len => Err(Error::new(
+                        *rspan,
+                        format!("row {i} of {what} must have {len} entries ({unit}), found {}", items.len()),
+                    )),
+                    Value::List(..) => vector(r, len, what, unit),
+                    Value::Expr(e) => Err(Error::new(
+                        e.span(),
+                        format!("{what} must be a nested list `[[..], ..]` of {len} rows"),
+                    )),
+                })
+                .collect()
+        }
+        Value::Expr(e) => Err(Error::new(e.span(), format!("{what} must be a nested list `[[..], ..]`"))),
+    }
+}
+
+fn weight(
+    low: &mut Lowerer<'_>,
+    v: &Value,
+    len: usize,
+    what: &str,
+    unit: &str,
+    strict: bool,
+) -> Result<Weight, Error> {
+    let full = matches!(v, Value::List(items, _) if items.first().is_some_and(|i| matches!(i, Value::List(..))));
+    if !full {
+        let items = vector(v, len, what, unit)?;
+        let mut out = Vec::with_capacity(len);
+        for e in items {
+            let x = low.constant(e)?;
+            if strict && x <= 0.0 {
+                return Err(Error::new(e.span(), format!("{what} entries must be > 0 (R must be positive definite), found {x}")));
+            }
+            if !strict && x < 0.0 {
+                return Err(Error::new(e.span(), format!("{what} entries must be ≥ 0 (Q must be positive semidefinite), found {x}")));
+            }
+            out.push(x);
+        }
+        return Ok(Weight::Diag(out));
+    }
+    let rows = matrix(v, len, what, unit)?;
+    let mut m = vec![vec![0.0; len]; len];
+    for (i, row) in rows.iter().enumerate() {
+        for (j, e) in row.iter().enumerate() {
+            m[i][j] = low.constant(e)?;
+        }
+    }
+    for i in 0..len {
+        for j in 0..i {
+            if m[i][j] != m[j][i] {
+                return Err(Error::new(
+                    rows[i][j].span(),
+                    format!("{what} must be symmetric: [{i}][{j}] = {} but [{j}][{i}] = {}", m[i][j], m[j][i]),
+                ));
+            }
+        }
+    }
+    // Cholesky: R must be positive definite, Q positive semidefinite (with a
+    // relative jitter that accepts exact zeros and exact singular blocks).
+    let scale = (0..len).map(|i| m[i][i].abs()).fold(0.0, f64::max).max(1e-300);
+    let jitter = if strict { 0.0 } else { 1e-12 * scale };
+    let mut l = vec![vec![0.0; len]; len];
+    for j in 0..len {
+        let d = m[j][j] + jitter - (0..j).map(|k| l[j][k] * l[j][k]).sum::<f64>();
+        if d <= 0.0 || !d.is_finite() {
+            let kind = if strict { "positive definite" } else { "positive semidefinite" };
+            return Err(Error::new(rows[j][j].span(), format!("{what} must be {kind}; it fails at row {j}")));
+        }
+        l[j][j] = d.sqrt();
+        for i in j + 1..len {
+            l[i][j] = (m[i][j] - (0..j).map(|k| l[i][k] * l[j][k]).sum::<f64>()) / l[j][j];
+        }
+    }
+    Ok(Weight::Full(m))
+}
+
+/// Validates a parsed definition and builds its symbolic model.
+pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
+    let mut errs = Errors::default();
+    let name = def.name.value.to_string();
+    if let Some(r) = reserved_reason(&name) {
+        errs.push(Error::new(def.name.value.span(), format!("invalid arm name: {r}")));
+    }
+    let (joint_ids, joints_span) = &def.joints.value;
+    if joint_ids.is_empty() {
+        errs.push(Error::new(*joints_span, "the joint list is empty; an arm needs at least one joint"));
+    }
+    let mut joints: Vec<String> = Vec::new();
+    for j in joint_ids {
+        let n = j.to_string();
+        if joints.contains(&n) {
+            errs.push(Error::new(j.span(), format!("joint `{n}` is named twice")));
+        } else if let Some(r) = reserved_reason(&n) {
+            errs.push(Error::new(j.span(), format!("invalid joint name: {r}")));
+        }
+        joints.push(n);
+    }
+    let velocities: Vec<String> = joints.iter().map(|j| format!("d{j}")).collect();
+    for (j, id) in joint_ids.iter().enumerate() {
+        let n = id.to_string();
+        if let Some(k) = velocities.iter().position(|v| *v == n) {
+            errs.push(Error::new(
+                id.span(),
+                format!("joint `{n}` clashes with the velocity of joint `{}`", joints[k]),
+            ));
+        }
+        let _ = j;
+    }
+    let param_defs: Vec<(Ident, Expr)> = def.params.as_ref().map(|p| p.value.clone()).unwrap_or_default();
+    let mut params: Vec<String> = Vec::new();
+    for (id, _) in &param_defs {
+        let n = id.to_string();
+        if params.contains(&n) {
+            errs.push(Error::new(id.span(), format!("parameter `{n}` is declared twice")));
+        } else if joints.contains(&n) {
+            errs.push(Error::new(id.span(), format!("parameter `{n}` shadows the joint `{n}`")));
+        } else if let Some(k) = velocities.iter().position(|v| *v == n) {
+            errs.push(Error::new(
+                id.span(),
+                format!("parameter `{n}` shadows the velocity of joint `{}`", joints[k]),
+            ));
+        } else if let Some(r) = reserved_reason(&n) {
+            errs.push(Error::new(id.span(), format!("invalid parameter name: {r}")));
+        }
+        params.push(n);
+    }
+    if !errs.is_empty() {
+        return Err(errs);
+    }
+    let n = joints.len();
+    let mut ctx = Ctx::new();
+    let q: Vec<Id> = joints.iter().map(|j| ctx.named(j)).collect();
+    let dq: Vec<Id> = velocities.iter().map(|v| ctx.named(v)).collect();
+    let p: Vec<Id> = params.iter().map(|v| ctx.named(v)).collect();
+    let mut low = Lowerer {
+        ctx: &mut ctx,
+        joints: &joints,
+        velocities: &velocities,
+        params: &params,
+    };
+
+    let mut param_values = Vec::new();
+    for (id, e) in &param_defs {
+        match low.constant(e) {
+            Ok(v) => param_values.push((id.to_string(), v)),
+            Err(e) => errs.push(e),
+        }
+    }
+
+    let joint_unit = format!("one per joint of [{}]", joints.join(", "));
+    let state_unit = format!("one per state of [{}, {}]", joints.join(", "), velocities.join(", "));
+    let mut source = SourceText::default();
+
+    // M(q)
+    let mut mass = Vec::new();
+    match matrix(&def.mass.value, n, "mass", &joint_unit) {
+        Ok(rows) => {
+            source.mass = rows.iter().map(|r| r.iter().map(|e| e.to_text()).collect()).collect();
+            let mut ok = true;
+            for row in &rows {
+                let mut out = Vec::new();
+                for e in row {
+                    match low.lower(e, Scope::Positions) {
+                        Ok(id) => out.push(id),
+                        Err(er) => {
+                            errs.push(er);
+                            ok = false;
+                        }
+                    }
+                }
+                mass.push(out);
+            }
+            if ok {
+                for i in 0..n {
+                    for j in 0..i {
+                        let (a, b) = (mass[i][j], mass[j][i]);
+                        if a != b && !numerically_equal(low.ctx, a, b) {
+                            errs.push(Error::new(
+                                rows[i][j].span(),
+                                format!(
+                                    "mass is not symmetric: mass[{i}][{j}] = {} but mass[{j}][{i}] = {}",
+                                    low.ctx.display(a),
+                                    low.ctx.display(b)
+                                ),
+                            ));
+                        }
+                        mass[i][j] = b;
+                    }
+                }
+            }
+        }
+        Err(e) => errs.push(e),
+    }
+
+    // C(q, dq)
+    let mut coriolis = Vec::new();
+    if let Some(c) = &def.coriolis {
+        match matrix(&c.value, n, "coriolis", &joint_unit) {
+            Ok(rows) => {
+                source.coriolis = Some(rows.iter().map(|r| r.iter().map(|e| e.to_text()).collect()).collect());
+                for row in &rows {
+                    let mut out = Vec::new();
+                    for e in row {
+                        match low.lower(e, Scope::States) {
+                            Ok(id) => out.push(id),
+                            Err(er) => errs.push(er),
+                        }
+                    }
+                    coriolis.push(out);
+                }
+            }
+            Err(e) => errs.push(e),
+        }
+    }
+
+    // G(q) or V(q)
+    let mut gravity = Vec::new();
+    let mut potential = None;
+    if let Some(g) = &def.gravity {
+        match vector(&g.value, n, "gravity", &joint_unit) {
+            Ok(items) => {
+                source.gravity = Some(items.iter().map(|e| e.to_text()).collect());
+                for e in items {
+                    match low.lower(e, Scope::Positions) {
+                        Ok(id) => gravity.push(id),
+                        Err(er) => errs.push(er),
+                    }
+                }
+            }
+            Err(e) => errs.push(e),
+        }
+    } else if let Some(v) = &def.potential {
+        source.potential = Some(v.value.to_text());
+        match low.lower(&v.value, Scope::Positions) {
+            Ok(id) => potential = Some(id),
+            Err(er) => errs.push(er),
+        }
+    }
+
+    let q_weight = weight(&mut low, &def.q_weight.value, 2 * n, "q_weight", &state_unit, false);
+    let r_weight = weight(&mut low, &def.r_weight.value, n, "r_weight", &joint_unit, true);
+    let (q_weight, r_weight) = match (q_weight, r_weight) {
+        (Ok(a), Ok(b)) => (a, b),
+        (a, b) => {
+            errs.extend(Errors(a.err().into_iter().chain(b.err()).collect()));
+            return Err(errs);
+        }
+    };
+    if !errs.is_empty() {
+        return Err(errs);
+    }
+
+    let coriolis_derived = def.coriolis.is_none();
+    if coriolis_derived {
+        coriolis = christoffel(&mut ctx, &mass, &q, &dq);
+    }
+    if let Some(v) = potential {
+        let syms: Vec<_> = joints.iter().map(|j| ctx.lookup_symbol(j).expect("joint symbol")).collect();
+        gravity = syms.iter().map(|s| ctx.diff(v, *s)).collect();
+    }
+    if let Some(f) = ctx.take_fault() {
+        return Err(Errors::one(Error::new(def.span, f)));
+    }
+    Ok(Model {
+        name,
+        docs: def.docs.clone(),
+        joints,
+        params: param_values,
+        q_weight,
+        r_weight,
+        ctx,
+        q,
+        dq,
+        p,
+        mass,
+        coriolis,
+        gravity,
+        potential,
+        coriolis_derived,
+        source,
+    })
+}
+
+/// C from M by the Christoffel symbols of the first kind:
+/// C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ, for which Ṁ − 2C is skew.
+pub fn christoffel(ctx: &mut Ctx, mass: &[Vec<Id>], q: &[Id], dq: &[Id]) -> Vec<Vec<Id>> {
+    let n = q.len();
+    let syms: Vec<_> = q
+        .iter()
+        .map(|&id| match ctx.node(id) {
+            crate::expr::Node::Sym(s) => *s,
+            _ => unreachable!("joints are symbols"),
+        })
+        .collect();
+    // dm[i][j][k] = ∂M_ij/∂q_k
+    let mut dm: HashMap<(usize, usize, usize), Id> = HashMap::new();
+    for i in 0..n {
+        for j in 0..n {
+            for (k, s) in syms.iter().enumerate() {
+                let d = ctx.diff(mass[i][j], *s);
+                dm.insert((i, j, k), d);
+            }
+        }
+    }
+    let half = Rational::new(1, 2).expect("1/2");
+    let mut c = vec![vec![ctx.int(0); n]; n];
+    for k in 0..n {
+        for j in 0..n {
+            let mut terms = Vec::new();
+            for i in 0..n {
+                let sum = ctx.add(&[dm[&(k, j, i)], dm[&(k, i, j)]]);
+                let gamma = ctx.sub(sum, dm[&(i, j, k)]);
+                if ctx.is_zero(gamma) {
+                    continue;
+                }
+                let g = ctx.scale(gamma, half);
+                terms.push(ctx.mul2(g, dq[i]));
+            }
+            c[k][j] = ctx.add(&terms);
+        }
+    }
+    let _ = Span::call_site();
+    c
+}

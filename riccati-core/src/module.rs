@@ -1,0 +1,451 @@
+//! Assembly of the generated module: constants, `Params`, every unrolled
+//! function, `pack`/`unpack`; and its two renderings, macro expansion tokens
+//! and the checked-in file text.
+
+use std::collections::HashMap;
+
+use proc_macro2::{Ident, Literal, Span, TokenStream};
+use quote::{format_ident, quote};
+
+use crate::codegen::{emit_fn, lit, signed_lit, EmittedFn, FnSpec, Input, OpCount, Shape};
+use crate::expr::{Ctx, Id, Node, Sym};
+use crate::model::{Model, Weight};
+use crate::system::{names, packed_index, System};
+
+/// A generated module, before rendering.
+pub struct Module {
+    /// Module name.
+    pub name: String,
+    /// Module-level doc lines.
+    pub docs: Vec<String>,
+    /// The items of the module.
+    pub items: TokenStream,
+    /// Per-function operation counts, in emission order.
+    pub stats: Vec<(String, OpCount)>,
+    /// STATE·(STATE+1)/2.
+    pub riccati_len: usize,
+}
+
+/// Lints the unrolled code trips on purpose (long literal lists, `x * x`
+/// instead of `powi`), allowed on the module.
+pub const MODULE_ALLOWS: &str = "clippy::all";
+
+fn sym_of(ctx: &Ctx, id: Id) -> Sym {
+    match ctx.node(id) {
+        Node::Sym(s) => *s,
+        _ => unreachable!("inputs are symbols"),
+    }
+}
+
+struct Inputs<'a> {
+    model: &'a Model,
+    sys: &'a System,
+}
+
+impl Inputs<'_> {
+    fn params(&self, map: &mut HashMap<Sym, Input>) {
+        let ctx = &self.model.ctx;
+        for (i, (name, _)) in self.model.params.iter().enumerate() {
+            let f = format_ident!("{}", name);
+            map.insert(
+                sym_of(ctx, self.model.p[i]),
+                Input::Inline {
+                    expr: quote!(p.#f),
+                    arg: "p",
+                },
+            );
+        }
+        let weights = [
+            ("q_weight", &self.model.q_weight, &self.sys.q_weight),
+            ("r_weight", &self.model.r_weight, &self.sys.r_weight),
+        ];
+        for (field, w, ids) in weights {
+            let f = format_ident!("{}", field);
+            for (i, row) in ids.iter().enumerate() {
+                for (j, &id) in row.iter().enumerate() {
+                    let expr = match w {
+                        Weight::Diag(_) if i == j => { let i = idx(i); quote!(p.#f[#i]) },
+                        Weight::Diag(_) => continue,
+                        Weight::Full(_) if i <= j => { let (i, j) = (idx(i), idx(j)); quote!(p.#f[#i][#j]) },
+                        Weight::Full(_) => continue,
+                    };
+                    map.insert(sym_of(ctx, id), Input::Inline { expr, arg: "p" });
+                }
+            }
+        }
+    }
+
+    /// Joints from `q`, velocities from `dq`.
+    fn q_dq(&self, map: &mut HashMap<Sym, Input>) {
+        let ctx = &self.model.ctx;
+        for (i, j) in self.model.joints.iter().enumerate() {
+            map.insert(
+                sym_of(ctx, self.model.q[i]),
+                Input::Local {
+                    name: j.clone(),
+                    init: { let i = idx(i); quote!(q[#i]) },
+                    arg: "q",
+                },
+            );
+            map.insert(
+                sym_of(ctx, self.model.dq[i]),
+                Input::Local {
+                    name: format!("d{j}"),
+                    init: { let i = idx(i); quote!(dq[#i]) },
+                    arg: "dq",
+                },
+            );
+        }
+    }
+
+    /// Joints and velocities from `x`.
+    fn x(&self, map: &mut HashMap<Sym, Input>) {
+        let ctx = &self.model.ctx;
+        let n = self.model.dof();
+        for (i, j) in self.model.joints.iter().enumerate() {
+            let k = n + i;
+            map.insert(
+                sym_of(ctx, self.model.q[i]),
+                Input::Local {
+                    name: j.clone(),
+                    init: { let i = idx(i); quote!(x[#i]) },
+                    arg: "x",
+                },
+            );
+            map.insert(
+                sym_of(ctx, self.model.dq[i]),
+                Input::Local {
+                    name: format!("d{j}"),
+                    init: { let k = idx(k); quote!(x[#k]) },
+                    arg: "x",
+                },
+            );
+        }
+    }
+
+    fn s(&self, map: &mut HashMap<Sym, Input>) {
+        let ctx = &self.model.ctx;
+        let ns = self.sys.state;
+        for i in 0..ns {
+            for j in i..ns {
+                let k = packed_index(i, j, ns);
+                map.insert(
+                    sym_of(ctx, self.sys.s_packed[k]),
+                    Input::Local {
+                        name: names::s(i, j, ns).to_lowercase(),
+                        init: { let k = idx(k); quote!(s[#k]) },
+                        arg: "s",
+                    },
+                );
+            }
+        }
+    }
+
+    fn x_ref_u(&self, map: &mut HashMap<Sym, Input>) {
+        let ctx = &self.model.ctx;
+        for (i, &id) in self.sys.x_ref.iter().enumerate() {
+            map.insert(
+                sym_of(ctx, id),
+                Input::Inline {
+                    expr: { let i = idx(i); quote!(x_ref[#i]) },
+                    arg: "x_ref",
+                },
+            );
+        }
+        for (i, &id) in self.sys.u.iter().enumerate() {
+            map.insert(
+                sym_of(ctx, id),
+                Input::Inline {
+                    expr: { let i = idx(i); quote!(u[#i]) },
+                    arg: "u",
+                },
+            );
+        }
+    }
+}
+
+/// An unsuffixed index literal.
+fn idx(i: usize) -> Literal {
+    Literal::usize_unsuffixed(i)
+}
+
+fn weight_type(w: &Weight, len: TokenStream) -> TokenStream {
+    match w {
+        Weight::Diag(_) => quote!([f64; #len]),
+        Weight::Full(_) => quote!([[f64; #len]; #len]),
+    }
+}
+
+fn weight_value(w: &Weight) -> TokenStream {
+    match w {
+        Weight::Diag(d) => {
+            let v = d.iter().map(|x| signed_lit(*x));
+            quote!([#(#v),*])
+        }
+        Weight::Full(m) => {
+            let rows = m.iter().map(|r| {
+                let v = r.iter().map(|x| signed_lit(*x));
+                quote!([#(#v),*])
+            });
+            quote!([#(#rows),*])
+        }
+    }
+}
+
+fn docs(lines: &[&str]) -> Vec<String> {
+    lines.iter().map(|l| format!(" {l}")).collect()
+}
+
+/// Builds the generated module of a model.
+pub fn generate(model: &mut Model) -> Module {
+    let sys = System::build(model);
+    let model = &*model;
+    let n = model.dof();
+    let ns = 2 * n;
+    let nr = sys.riccati_len;
+    let inputs = Inputs { model, sys: &sys };
+    let mut base = HashMap::new();
+    inputs.params(&mut base);
+    let mut by_q = base.clone();
+    inputs.q_dq(&mut by_q);
+    let mut by_x = base.clone();
+    inputs.x(&mut by_x);
+    inputs.s(&mut by_x);
+    inputs.x_ref_u(&mut by_x);
+
+    let p_ty = quote!(&Params);
+    let q_ty = quote!(&[f64; DOF]);
+    let x_ty = quote!(&[f64; STATE]);
+    let s_ty = quote!(&[f64; RICCATI]);
+    let mat = |r: TokenStream, c: TokenStream| quote!([[f64; #c]; #r]);
+    let ctx = &model.ctx;
+    let a_ty = mat(quote!(STATE), quote!(STATE));
+    let b_ty = mat(quote!(STATE), quote!(DOF));
+
+    let c_doc = if model.coriolis_derived {
+        "C(q, q̇) of eq. 1, derived from M by the Christoffel symbols of the first kind, C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ (Ṁ − 2C skew-symmetric, Property 2)."
+    } else {
+        "C(q, q̇) of eq. 1, as written in the model."
+    };
+    let g_doc = if model.potential.is_some() {
+        "G(q) of eq. 1, derived from the model's potential as G = ∂V/∂q."
+    } else {
+        "G(q) of eq. 1, as written in the model."
+    };
+    let specs: Vec<(FnSpec<'_>, &HashMap<Sym, Input>)> = vec![
+        (
+            FnSpec {
+                name: "mass_matrix",
+                doc: docs(&["M(q) of eq. 1 (symmetric positive definite, Property 1)."]),
+                args: vec![("p", p_ty.clone()), ("q", q_ty.clone())],
+                ret: mat(quote!(DOF), quote!(DOF)),
+                shape: Shape::Matrix(model.mass.clone()),
+            },
+            &by_q,
+        ),
+        (
+            FnSpec {
+                name: "coriolis_matrix",
+                doc: docs(&[c_doc]),
+                args: vec![("p", p_ty.clone()), ("q", q_ty.clone()), ("dq", q_ty.clone())],
+                ret: mat(quote!(DOF), quote!(DOF)),
+                shape: Shape::Matrix(model.coriolis.clone()),
+            },
+            &by_q,
+        ),
+        (
+            FnSpec {
+                name: "gravity",
+                doc: docs(&[g_doc]),
+                args: vec![("p", p_ty.clone()), ("q", q_ty.clone())],
+                ret: quote!([f64; DOF]),
+                shape: Shape::Vector(model.gravity.clone()),
+            },
+            &by_q,
+        ),
+        (
+            FnSpec {
+                name: "state_matrices",
+                doc: docs(&[
+                    "A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].",
+                ]),
+                args: vec![("p", p_ty.clone()), ("x", x_ty.clone())],
+                ret: quote!((#a_ty, #b_ty)),
+                shape: Shape::Pair(sys.a.clone(), sys.b.clone()),
+            },
+            &by_x,
+        ),
+        (
+            FnSpec {
+                name: "dynamics",
+                doc: docs(&["The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7."]),
+                args: vec![("p", p_ty.clone()), ("x", x_ty.clone()), ("u", q_ty.clone())],
+                ret: quote!([f64; STATE]),
+                shape: Shape::Vector(sys.dynamics.clone()),
+            },
+            &by_x,
+        ),
+        (
+            FnSpec {
+                name: "riccati_rhs",
+                doc: docs(&[
+                    "Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.",
+                    "",
+                    "`s` and the result are packed row-major upper triangles (S11, S12, …, S66, the order of eq. 32).",
+                ]),
+                args: vec![("p", p_ty.clone()), ("x", x_ty.clone()), ("s", s_ty.clone())],
+                ret: quote!([f64; RICCATI]),
+                shape: Shape::Vector(sys.riccati.clone()),
+            },
+            &by_x,
+        ),
+        (
+            FnSpec {
+                name: "control",
+                doc: docs(&["The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17)."]),
+                args: vec![
+                    ("p", p_ty.clone()),
+                    ("x", x_ty.clone()),
+                    ("x_ref", x_ty.clone()),
+                    ("s", s_ty.clone()),
+                ],
+                ret: quote!([f64; DOF]),
+                shape: Shape::Vector(sys.control.clone()),
+            },
+            &by_x,
+        ),
+    ];
+    let mut fns: Vec<EmittedFn> = Vec::new();
+    for (spec, map) in specs {
+        fns.push(emit_fn(ctx, map, spec));
+    }
+    let stats = fns.iter().map(|f| (f.name.clone(), f.ops)).collect();
+    let fn_tokens = fns.iter().map(|f| &f.tokens);
+
+    // Params
+    let fields: Vec<Ident> = model.params.iter().map(|(n, _)| format_ident!("{}", n)).collect();
+    let values = model.params.iter().map(|(_, v)| signed_lit(*v));
+    let field_docs = model.params.iter().map(|(n, v)| format!(" `{n}` (model default {v:?})."));
+    let qw_ty = weight_type(&model.q_weight, quote!(STATE));
+    let rw_ty = weight_type(&model.r_weight, quote!(DOF));
+    let qw_val = weight_value(&model.q_weight);
+    let rw_val = weight_value(&model.r_weight);
+    let qw_doc = match model.q_weight {
+        Weight::Diag(_) => " diag(Q), the state weight of eq. 13.",
+        Weight::Full(_) => " Q, the state weight of eq. 13 (symmetric; the upper triangle is read).",
+    };
+    let rw_doc = match model.r_weight {
+        Weight::Diag(_) => " diag(R), the input weight of eq. 13 (entries > 0).",
+        Weight::Full(_) => " R, the input weight of eq. 13 (symmetric positive definite; the upper triangle is read).",
+    };
+
+    // pack / unpack
+    let pack_items = (0..ns).flat_map(|i| (i..ns).map(move |j| { let (i, j) = (idx(i), idx(j)); quote!(s[#i][#j]) }));
+    let unpack_rows = (0..ns).map(|i| {
+        let row = (0..ns).map(move |j| {
+            let k = idx(packed_index(i, j, ns));
+            quote!(s[#k])
+        });
+        quote!([#(#row),*])
+    });
+    let (dof, ns_lit, nr_lit) = (idx(n), idx(ns), idx(nr));
+    let zero = lit(0.0);
+    let _ = &zero;
+
+    let items = quote! {
+        /// Degrees of freedom (joints).
+        pub const DOF: usize = #dof;
+        /// State dimension, 2·DOF: x = [q, q̇].
+        pub const STATE: usize = #ns_lit;
+        /// Unique entries of the symmetric S, STATE·(STATE+1)/2.
+        pub const RICCATI: usize = #nr_lit;
+
+        /// Run-time parameters: the model's parameters and the weights Q, R of eq. 13.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        pub struct Params {
+            #(
+                #[doc = #field_docs]
+                pub #fields: f64,
+            )*
+            #[doc = #qw_doc]
+            pub q_weight: #qw_ty,
+            #[doc = #rw_doc]
+            pub r_weight: #rw_ty,
+        }
+
+        impl Default for Params {
+            /// The values written in the model.
+            fn default() -> Self {
+                Params {
+                    #( #fields: #values, )*
+                    q_weight: #qw_val,
+                    r_weight: #rw_val,
+                }
+            }
+        }
+
+        #(#fn_tokens)*
+
+        /// Packs a symmetric matrix as its row-major upper triangle (S11, S12, …, the order of eq. 32).
+        pub fn pack(s: &[[f64; STATE]; STATE]) -> [f64; RICCATI] {
+            [#(#pack_items),*]
+        }
+
+        /// Unpacks a row-major upper triangle into the full symmetric matrix.
+        pub fn unpack(s: &[f64; RICCATI]) -> [[f64; STATE]; STATE] {
+            [#(#unpack_rows),*]
+        }
+    };
+    let mut mdocs: Vec<String> = model.docs.clone();
+    if !mdocs.is_empty() {
+        mdocs.push(String::new());
+    }
+    mdocs.push(format!(
+        " Optimal tracking controller for `{}` ({n} joints: {}), generated by derive-riccati.",
+        model.name,
+        model.joints.join(", ")
+    ));
+    mdocs.push(" State x = [q, q̇]; matrices are row-major `[row][col]`; S is packed as its row-major upper triangle.".into());
+    Module {
+        name: model.name.clone(),
+        docs: mdocs,
+        items,
+        stats,
+        riccati_len: nr,
+    }
+}
+
+impl Module {
+    /// The macro expansion: `pub mod name { ... }`.
+    pub fn to_macro_tokens(&self) -> TokenStream {
+        let name = Ident::new(&self.name, Span::call_site());
+        let docs = &self.docs;
+        let items = &self.items;
+        let allow: TokenStream = MODULE_ALLOWS.parse().expect("lint path");
+        quote! {
+            #(#[doc = #docs])*
+            #[allow(#allow)]
+            pub mod #name {
+                #items
+            }
+        }
+    }
+
+    /// The checked-in file: a `@generated` line naming the command and the
+    /// source, then the module body formatted by prettyplease.
+    pub fn to_file_text(&self, source: &str) -> String {
+        let docs = &self.docs;
+        let items = &self.items;
+        let allow: TokenStream = MODULE_ALLOWS.parse().expect("lint path");
+        let file_tokens = quote! {
+            #(#![doc = #docs])*
+            #![allow(#allow)]
+            #items
+        };
+        let file: syn::File = syn::parse2(file_tokens).expect("generated module parses");
+        format!(
+            "// @generated by `cargo xtask generate` from {source}. Do not edit by hand.\n{}",
+            prettyplease::unparse(&file)
+        )
+    }
+}

@@ -1,0 +1,624 @@
+//! Parser for the arm language over `proc_macro2` token trees.
+//!
+//! The macro and the xtask both call [`parse_arm`] on the tokens inside
+//! `arm! { ... }`, so they accept exactly the same text and report errors at
+//! the same tokens. Expressions use mathematical precedence (`^` binds
+//! tighter than unary minus and `*`), which `syn::Expr` cannot parse, so this
+//! is a small precedence-climbing parser:
+//!
+//! ```text
+//! expr  := term (('+' | '-') term)*
+//! term  := unary (('*' | '/') unary)*
+//! unary := '-' unary | power
+//! power := atom ('^' exponent)?
+//! exponent := ['-'] INT | '(' ['-'] INT ')'
+//! atom  := NUMBER | IDENT | FUNC '(' expr ')' | '(' expr ')'
+//! ```
+
+use proc_macro2::{Delimiter, Ident, Span, TokenStream, TokenTree};
+
+use crate::error::{Error, Errors};
+use crate::expr::{Func, MAX_EXPONENT};
+use crate::rational::Rational;
+
+/// A parsed expression of the arm language, with the span of its token.
+#[derive(Clone, Debug)]
+pub enum Expr {
+    /// An exact number.
+    Num(Rational, Span),
+    /// A joint, velocity or parameter name (resolved later).
+    Ident(Ident),
+    /// `-e`
+    Neg(Box<Expr>, Span),
+    /// `a op b` with op one of `+ - * /`
+    Bin(char, Box<Expr>, Box<Expr>, Span),
+    /// `e ^ k`
+    Pow(Box<Expr>, i32, Span),
+    /// `f(e)`
+    Call(Func, Box<Expr>, Span),
+}
+
+impl Expr {
+    /// The span of the expression's main token.
+    pub fn span(&self) -> Span {
+        match self {
+            Expr::Num(_, s) | Expr::Neg(_, s) | Expr::Bin(_, _, _, s) | Expr::Pow(_, _, s) | Expr::Call(_, _, s) => *s,
+            Expr::Ident(i) => i.span(),
+        }
+    }
+
+    /// The expression as plain text in the arm language (for exports and reports).
+    pub fn to_text(&self) -> String {
+        match self {
+            Expr::Num(r, _) => {
+                if r.is_integer() {
+                    r.to_string()
+                } else {
+                    format!("({r})")
+                }
+            }
+            Expr::Ident(i) => i.to_string(),
+            Expr::Neg(e, _) => format!("(-{})", e.to_text()),
+            Expr::Bin(op, a, b, _) => format!("({} {op} {})", a.to_text(), b.to_text()),
+            Expr::Pow(e, k, _) => format!("({}^({k}))", e.to_text()),
+            Expr::Call(f, e, _) => format!("{}({})", f.name(), e.to_text()),
+        }
+    }
+}
+
+/// A value of a field: an expression, or a bracketed list of values.
+#[derive(Clone, Debug)]
+pub enum Value {
+    /// A scalar expression.
+    Expr(Expr),
+    /// `[a, b, ...]` with the span of the brackets.
+    List(Vec<Value>, Span),
+}
+
+impl Value {
+    /// The span of the value.
+    pub fn span(&self) -> Span {
+        match self {
+            Value::Expr(e) => e.span(),
+            Value::List(_, s) => *s,
+        }
+    }
+}
+
+/// One `name: value` field of an arm block.
+#[derive(Clone, Debug)]
+pub struct Field<T> {
+    /// The field name's token.
+    pub key: Ident,
+    /// The parsed value.
+    pub value: T,
+}
+
+/// The parsed (not yet validated) contents of an `arm! { ... }` block.
+#[derive(Clone, Debug)]
+pub struct ArmDef {
+    /// Doc comments written before the fields.
+    pub docs: Vec<String>,
+    /// `name: ident`
+    pub name: Field<Ident>,
+    /// `joints: [..]`, with the span of the list
+    pub joints: Field<(Vec<Ident>, Span)>,
+    /// `params: { name: number, .. }`
+    pub params: Option<Field<Vec<(Ident, Expr)>>>,
+    /// `mass: [[..], ..]`
+    pub mass: Field<Value>,
+    /// `coriolis: [[..], ..]` (optional: derived by Christoffel symbols)
+    pub coriolis: Option<Field<Value>>,
+    /// `gravity: [..]`
+    pub gravity: Option<Field<Value>>,
+    /// `potential: expr`
+    pub potential: Option<Field<Expr>>,
+    /// `q_weight: [..]` or `[[..], ..]`
+    pub q_weight: Field<Value>,
+    /// `r_weight: [..]` or `[[..], ..]`
+    pub r_weight: Field<Value>,
+    /// Span of the whole block (for errors about missing fields).
+    pub span: Span,
+}
+
+const FIELDS: [&str; 9] = [
+    "name",
+    "joints",
+    "params",
+    "mass",
+    "coriolis",
+    "gravity",
+    "potential",
+    "q_weight",
+    "r_weight",
+];
+
+/// Splits a token sequence at top-level commas. Each piece carries the span of
+/// the comma that ends it (or of `end` for the last), for errors about empty pieces.
+fn split_commas(tokens: Vec<TokenTree>, end: Span) -> Vec<(Vec<TokenTree>, Span)> {
+    let mut out = Vec::new();
+    let mut cur = Vec::new();
+    for tt in tokens {
+        match &tt {
+            TokenTree::Punct(p) if p.as_char() == ',' => {
+                out.push((std::mem::take(&mut cur), p.span()));
+            }
+            _ => cur.push(tt),
+        }
+    }
+    if !cur.is_empty() {
+        out.push((cur, end));
+    }
+    out
+}
+
+/// Parses the body of an `arm! { ... }` invocation.
+pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors> {
+    let mut errs = Errors::default();
+    let tokens: Vec<TokenTree> = input.into_iter().collect();
+    let mut docs = Vec::new();
+    let mut i = 0;
+    // Leading doc comments: `# [doc = "..."]`.
+    while i + 1 < tokens.len() {
+        match (&tokens[i], &tokens[i + 1]) {
+            (TokenTree::Punct(p), TokenTree::Group(g)) if p.as_char() == '#' && g.delimiter() == Delimiter::Bracket => {
+                match parse_doc(g.stream()) {
+                    Some(d) => docs.push(d),
+                    None => errs.push(Error::new(g.span(), "only doc comments (`/// ...`) are allowed here")),
+                }
+                i += 2;
+            }
+            _ => break,
+        }
+    }
+    let rest: Vec<TokenTree> = tokens[i..].to_vec();
+    let mut seen: Vec<(String, Ident, Vec<TokenTree>, Span)> = Vec::new();
+    for (piece, end) in split_commas(rest, block_span) {
+        if piece.is_empty() {
+            errs.push(Error::new(end, "expected a field `name: value` before this comma"));
+            continue;
+        }
+        let key = match &piece[0] {
+            TokenTree::Ident(id) => id.clone(),
+            other => {
+                errs.push(Error::new(other.span(), "expected a field name"));
+                continue;
+            }
+        };
+        let name = key.to_string();
+        if !FIELDS.contains(&name.as_str()) {
+            errs.push(Error::new(
+                key.span(),
+                format!("unknown field `{name}`; expected one of {}", FIELDS.join(", ")),
+            ));
+            continue;
+        }
+        match piece.get(1) {
+            Some(TokenTree::Punct(p)) if p.as_char() == ':' => {}
+            Some(other) => {
+                errs.push(Error::new(other.span(), format!("expected `:` after `{name}`")));
+                continue;
+            }
+            None => {
+                errs.push(Error::new(key.span(), format!("expected `:` and a value after `{name}`")));
+                continue;
+            }
+        }
+        if let Some((_, first, ..)) = seen.iter().find(|(n, ..)| *n == name) {
+            let _ = first;
+            errs.push(Error::new(key.span(), format!("field `{name}` is given twice")));
+            continue;
+        }
+        let value = piece[2..].to_vec();
+        let vspan = piece.get(1).map_or(key.span(), TokenTree::span);
+        seen.push((name, key, value, vspan));
+    }
+    if !errs.is_empty() {
+        return Err(errs);
+    }
+    let take = |n: &str| seen.iter().find(|(k, ..)| k == n).cloned();
+    let missing = |n: &str, errs: &mut Errors| {
+        errs.push(Error::new(block_span, format!("missing field `{n}`")));
+    };
+
+    let name = match take("name") {
+        Some((_, key, v, vspan)) => match v.as_slice() {
+            [TokenTree::Ident(id)] => Some(Field { key, value: id.clone() }),
+            [] => {
+                errs.push(Error::new(vspan, "expected the arm's name after `name:`"));
+                None
+            }
+            [_, second, ..] => {
+                errs.push(Error::new(second.span(), "the arm's name must be a single identifier"));
+                None
+            }
+            [other] => {
+                errs.push(Error::new(other.span(), "the arm's name must be an identifier"));
+                None
+            }
+        },
+        None => {
+            missing("name", &mut errs);
+            None
+        }
+    };
+    let joints = match take("joints") {
+        Some((_, key, v, vspan)) => match single_group(&v, Delimiter::Bracket, vspan, "a list of joint names `[q1, q2]`") {
+            Ok((stream, span)) => {
+                let mut list = Vec::new();
+                for (piece, end) in split_commas(stream.into_iter().collect(), span) {
+                    match piece.as_slice() {
+                        [TokenTree::Ident(id)] => list.push(id.clone()),
+                        [] => errs.push(Error::new(end, "expected a joint name before this comma")),
+                        [first, ..] => errs.push(Error::new(first.span(), "a joint must be a single identifier")),
+                    }
+                }
+                Some(Field { key, value: (list, span) })
+            }
+            Err(e) => {
+                errs.push(e);
+                None
+            }
+        },
+        None => {
+            missing("joints", &mut errs);
+            None
+        }
+    };
+    let params = match take("params") {
+        Some((_, key, v, vspan)) => match single_group(&v, Delimiter::Brace, vspan, "`{ name: value, .. }`") {
+            Ok((stream, span)) => {
+                let mut list = Vec::new();
+                for (piece, end) in split_commas(stream.into_iter().collect(), span) {
+                    match piece.as_slice() {
+                        [TokenTree::Ident(id), TokenTree::Punct(c), rest @ ..] if c.as_char() == ':' => {
+                            match parse_expr(rest, c.span()) {
+                                Ok(e) => list.push((id.clone(), e)),
+                                Err(e) => errs.push(e),
+                            }
+                        }
+                        [] => errs.push(Error::new(end, "expected `name: value` before this comma")),
+                        [first, ..] => errs.push(Error::new(first.span(), "expected `name: value`")),
+                    }
+                }
+                Some(Field { key, value: list })
+            }
+            Err(e) => {
+                errs.push(e);
+                None
+            }
+        },
+        None => None,
+    };
+    let value_field = |n: &str, required: bool, errs: &mut Errors| -> Option<Field<Value>> {
+        match take(n) {
+            Some((_, key, v, vspan)) => match parse_value(&v, vspan) {
+                Ok(value) => Some(Field { key, value }),
+                Err(e) => {
+                    errs.push(e);
+                    None
+                }
+            },
+            None => {
+                if required {
+                    missing(n, errs);
+                }
+                None
+            }
+        }
+    };
+    let mass = value_field("mass", true, &mut errs);
+    let coriolis = value_field("coriolis", false, &mut errs);
+    let gravity = value_field("gravity", false, &mut errs);
+    let q_weight = value_field("q_weight", true, &mut errs);
+    let r_weight = value_field("r_weight", true, &mut errs);
+    let potential = match take("potential") {
+        Some((_, key, v, vspan)) => match parse_expr(&v, vspan) {
+            Ok(value) => Some(Field { key, value }),
+            Err(e) => {
+                errs.push(e);
+                None
+            }
+        },
+        None => None,
+    };
+    match (&gravity, &potential) {
+        (Some(_), Some(p)) => errs.push(Error::new(
+            p.key.span(),
+            "give either `gravity` or `potential`, not both",
+        )),
+        (None, None) if take("gravity").is_none() && take("potential").is_none() => {
+            errs.push(Error::new(block_span, "missing field `gravity` (or `potential`)"))
+        }
+        _ => {}
+    }
+    if !errs.is_empty() {
+        return Err(errs);
+    }
+    match (name, joints, mass, q_weight, r_weight) {
+        (Some(name), Some(joints), Some(mass), Some(q_weight), Some(r_weight)) => Ok(ArmDef {
+            docs,
+            name,
+            joints,
+            params,
+            mass,
+            coriolis,
+            gravity,
+            potential,
+            q_weight,
+            r_weight,
+            span: block_span,
+        }),
+        _ => Err(Errors::one(Error::new(block_span, "invalid arm definition"))),
+    }
+}
+
+fn parse_doc(stream: TokenStream) -> Option<String> {
+    let toks: Vec<TokenTree> = stream.into_iter().collect();
+    match toks.as_slice() {
+        [TokenTree::Ident(id), TokenTree::Punct(eq), TokenTree::Literal(lit)] if id == "doc" && eq.as_char() == '=' => {
+            let s = lit.to_string();
+            let lit: syn::LitStr = syn::parse_str(&s).ok()?;
+            Some(lit.value())
+        }
+        _ => None,
+    }
+}
+
+fn single_group(v: &[TokenTree], delim: Delimiter, vspan: Span, what: &str) -> Result<(TokenStream, Span), Error> {
+    match v {
+        [TokenTree::Group(g)] if g.delimiter() == delim => Ok((g.stream(), g.span())),
+        [] => Err(Error::new(vspan, format!("expected {what}"))),
+        [_, second, ..] if matches!(&v[0], TokenTree::Group(g) if g.delimiter() == delim) => {
+            Err(Error::new(second.span(), "unexpected token after the list; missing comma?"))
+        }
+        [first, ..] => Err(Error::new(first.span(), format!("expected {what}"))),
+    }
+}
+
+/// Parses a field value: a bracketed (possibly nested) list or an expression.
+fn parse_value(v: &[TokenTree], vspan: Span) -> Result<Value, Error> {
+    match v {
+        [TokenTree::Group(g)] if g.delimiter() == Delimiter::Bracket => {
+            let mut items = Vec::new();
+            for (piece, end) in split_commas(g.stream().into_iter().collect(), g.span()) {
+                if piece.is_empty() {
+                    return Err(Error::new(end, "empty expression before this comma"));
+                }
+                items.push(parse_value(&piece, end)?);
+            }
+            Ok(Value::List(items, g.span()))
+        }
+        [TokenTree::Group(g), second, ..] if g.delimiter() == Delimiter::Bracket => {
+            Err(Error::new(second.span(), "unexpected token after a list; missing comma?"))
+        }
+        _ => parse_expr(v, vspan).map(Value::Expr),
+    }
+}
+
+/// Parses one expression from a token slice; `end` locates errors about a
+/// missing expression.
+pub fn parse_expr(tokens: &[TokenTree], end: Span) -> Result<Expr, Error> {
+    if tokens.is_empty() {
+        return Err(Error::new(end, "empty expression"));
+    }
+    let mut p = ExprParser { toks: tokens, pos: 0, end };
+    let e = p.sum()?;
+    if let Some(t) = p.peek() {
+        return Err(Error::new(
+            t.span(),
+            format!("expected an operator (`+ - * / ^`) before `{t}`"),
+        ));
+    }
+    Ok(e)
+}
+
+struct ExprParser<'a> {
+    toks: &'a [TokenTree],
+    pos: usize,
+    end: Span,
+}
+
+fn punct(t: Option<&TokenTree>) -> Option<char> {
+    match t {
+        Some(TokenTree::Punct(p)) => Some(p.as_char()),
+        _ => None,
+    }
+}
+
+impl ExprParser<'_> {
+    fn peek(&self) -> Option<&TokenTree> {
+        self.toks.get(self.pos)
+    }
+
+    fn next(&mut self) -> Option<TokenTree> {
+        let t = self.toks.get(self.pos).cloned();
+        self.pos += 1;
+        t
+    }
+
+    fn missing_operand(&self, after: Span, op: char) -> Error {
+        let _ = self.end;
+        Error::new(after, format!("expected an expression after `{op}`"))
+    }
+
+    fn sum(&mut self) -> Result<Expr, Error> {
+        let mut lhs = self.term()?;
+        while let Some(op @ ('+' | '-')) = punct(self.peek()) {
+            let span = self.next().map(|t| t.span()).unwrap_or(self.end);
+            if self.peek().is_none() {
+                return Err(self.missing_operand(span, op));
+            }
+            let rhs = self.term()?;
+            lhs = Expr::Bin(op, Box::new(lhs), Box::new(rhs), span);
+        }
+        Ok(lhs)
+    }
+
+    fn term(&mut self) -> Result<Expr, Error> {
+        let mut lhs = self.unary()?;
+        while let Some(op @ ('*' | '/')) = punct(self.peek()) {
+            let span = self.next().map(|t| t.span()).unwrap_or(self.end);
+            if self.peek().is_none() {
+                return Err(self.missing_operand(span, op));
+            }
+            let rhs = self.unary()?;
+            lhs = Expr::Bin(op, Box::new(lhs), Box::new(rhs), span);
+        }
+        Ok(lhs)
+    }
+
+    fn unary(&mut self) -> Result<Expr, Error> {
+        if punct(self.peek()) == Some('-') {
+            let span = self.next().map(|t| t.span()).unwrap_or(self.end);
+            if self.peek().is_none() {
+                return Err(self.missing_operand(span, '-'));
+            }
+            let e = self.unary()?;
+            return Ok(Expr::Neg(Box::new(e), span));
+        }
+        self.power()
+    }
+
+    fn power(&mut self) -> Result<Expr, Error> {
+        let base = self.atom()?;
+        if punct(self.peek()) == Some('^') {
+            let caret = self.next().map(|t| t.span()).unwrap_or(self.end);
+            let k = self.exponent(caret)?;
+            if punct(self.peek()) == Some('^') {
+                let t = self.peek().map(TokenTree::span).unwrap_or(self.end);
+                return Err(Error::new(t, "chained `^` is ambiguous; use parentheses"));
+            }
+            return Ok(Expr::Pow(Box::new(base), k, caret));
+        }
+        Ok(base)
+    }
+
+    fn exponent(&mut self, caret: Span) -> Result<i32, Error> {
+        let tok = self.next().ok_or_else(|| self.missing_operand(caret, '^'))?;
+        let (neg, lit_tok) = match &tok {
+            TokenTree::Punct(p) if p.as_char() == '-' => {
+                (true, self.next().ok_or_else(|| Error::new(p.span(), "expected an integer exponent after `-`"))?)
+            }
+            TokenTree::Group(g) if g.delimiter() == Delimiter::Parenthesis => {
+                let inner: Vec<TokenTree> = g.stream().into_iter().collect();
+                return match inner.as_slice() {
+                    [TokenTree::Punct(p), lit] if p.as_char() == '-' => int_exponent(lit, true),
+                    [lit] => int_exponent(lit, false),
+                    _ => Err(Error::new(g.span(), "the exponent must be an integer constant")),
+                };
+            }
+            _ => (false, tok.clone()),
+        };
+        int_exponent(&lit_tok, neg)
+    }
+
+    fn atom(&mut self) -> Result<Expr, Error> {
+        let Some(tok) = self.next() else {
+            return Err(Error::new(self.end, "expected an expression"));
+        };
+        match tok {
+            TokenTree::Literal(lit) => {
+                let text = lit.to_string();
+                match Rational::parse_decimal(&text) {
+                    Some(r) => Ok(Expr::Num(r, lit.span())),
+                    None => Err(Error::new(
+                        lit.span(),
+                        format!("`{text}` is not a number this language accepts (decimal digits, `.`, exponent; at most 30 digits)"),
+                    )),
+                }
+            }
+            TokenTree::Ident(id) => {
+                if let Some(TokenTree::Group(g)) = self.peek() {
+                    if g.delimiter() == Delimiter::Parenthesis {
+                        let g = g.clone();
+                        self.pos += 1;
+                        let name = id.to_string();
+                        let Some(f) = Func::from_name(&name) else {
+                            let names: Vec<&str> = Func::ALL.iter().map(|f| f.name()).collect();
+                            return Err(Error::new(
+                                id.span(),
+                                format!("unknown function `{name}`; expected one of {}", names.join(", ")),
+                            ));
+                        };
+                        let inner: Vec<TokenTree> = g.stream().into_iter().collect();
+                        let arg = parse_expr(&inner, g.span())?;
+                        return Ok(Expr::Call(f, Box::new(arg), id.span()));
+                    }
+                }
+                Ok(Expr::Ident(id))
+            }
+            TokenTree::Group(g) if g.delimiter() == Delimiter::Parenthesis => {
+                let inner: Vec<TokenTree> = g.stream().into_iter().collect();
+                parse_expr(&inner, g.span())
+            }
+            TokenTree::Group(g) => Err(Error::new(g.span(), "expected an expression, found a list")),
+            TokenTree::Punct(p) => Err(Error::new(
+                p.span(),
+                format!("expected an expression, found `{}`", p.as_char()),
+            )),
+        }
+    }
+}
+
+fn int_exponent(tok: &TokenTree, neg: bool) -> Result<i32, Error> {
+    let TokenTree::Literal(lit) = tok else {
+        return Err(Error::new(tok.span(), "the exponent must be an integer constant"));
+    };
+    let text = lit.to_string();
+    if !text.chars().all(|c| c.is_ascii_digit()) {
+        return Err(Error::new(
+            lit.span(),
+            format!("the exponent `{text}` must be an integer (use sqrt for a half power)"),
+        ));
+    }
+    match text.parse::<i32>() {
+        Ok(k) if k <= MAX_EXPONENT => Ok(if neg { -k } else { k }),
+        _ => Err(Error::new(
+            lit.span(),
+            format!("the exponent `{text}` is absurd: its magnitude must be at most {MAX_EXPONENT}"),
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn text(src: &str) -> String {
+        let ts: TokenStream = src.parse().unwrap();
+        let toks: Vec<TokenTree> = ts.into_iter().collect();
+        parse_expr(&toks, Span::call_site()).unwrap().to_text()
+    }
+
+    fn err(src: &str) -> String {
+        let ts: TokenStream = src.parse().unwrap();
+        let toks: Vec<TokenTree> = ts.into_iter().collect();
+        parse_expr(&toks, Span::call_site()).unwrap_err().message
+    }
+
+    #[test]
+    fn caret_binds_tighter_than_times_and_unary_minus() {
+        assert_eq!(text("a + b*c^2"), "(a + (b * (c^(2))))");
+        assert_eq!(text("-x^2"), "(-(x^(2)))");
+        assert_eq!(text("a*-b"), "(a * (-b))");
+        assert_eq!(text("x^-1"), "(x^(-1))");
+        assert_eq!(text("x^(-2)"), "(x^(-2))");
+        assert_eq!(text("(a + b)^2/c"), "(((a + b)^(2)) / c)");
+        assert_eq!(text("a - b - c"), "((a - b) - c)");
+        assert_eq!(text("2*sin(q1)^2"), "(2 * (sin(q1)^(2)))");
+    }
+
+    #[test]
+    fn rejects_malformed_expressions() {
+        assert!(err("a +").contains("after `+`"));
+        assert!(err("a b").contains("expected an operator"));
+        assert!(err("x^2.5").contains("must be an integer"));
+        assert!(err("x^1000").contains("absurd"));
+        assert!(err("x^q").contains("integer constant"));
+        assert!(err("foo(x)").contains("unknown function `foo`"));
+        assert!(err("x^2^2").contains("chained"));
+        assert!(err("()").contains("empty expression"));
+        assert!(err("* x").contains("found `*`"));
+    }
+}

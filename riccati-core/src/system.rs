@@ -1,0 +1,333 @@
+//! The controller's equations built symbolically from a [`Model`]:
+//! A, B of eq. 7, the plant ẋ of eq. 6, the Riccati right-hand side of eq. 21
+//! and the control law of eq. 33.
+//!
+//! Everything is built on the DAG by products that skip exact zeros, so the
+//! zero and identity blocks of A and B never produce a term. M⁻¹ comes from a
+//! symbolic LDLᵀ factorisation without pivoting (M is symmetric positive
+//! definite); for a diagonal M it folds to `1/Mᵢᵢ`, for a dense M its pivots
+//! and multipliers are shared DAG nodes, so the size grows as O(n³) rather
+//! than swelling as an expanded adjugate would.
+
+use crate::expr::{Ctx, Id};
+use crate::model::{Model, Weight};
+
+/// Symbol names of run-time inputs (the codegen maps them to Rust expressions).
+pub mod names {
+    /// The packed S entry for the 0-based `(i, j)`, `i ≤ j`.
+    pub fn s(i: usize, j: usize, state: usize) -> String {
+        if state < 10 {
+            format!("S{}{}", i + 1, j + 1)
+        } else {
+            format!("S{}_{}", i + 1, j + 1)
+        }
+    }
+    /// The reference state entry `i`.
+    pub fn x_ref(i: usize) -> String {
+        format!("x_ref[{i}]")
+    }
+    /// The input entry `i`.
+    pub fn u(i: usize) -> String {
+        format!("u[{i}]")
+    }
+    /// A diagonal weight entry.
+    pub fn w_diag(field: &str, i: usize) -> String {
+        format!("{field}[{i}]")
+    }
+    /// A full weight entry (upper triangle).
+    pub fn w_full(field: &str, i: usize, j: usize) -> String {
+        format!("{field}[{}][{}]", i.min(j), i.max(j))
+    }
+}
+
+/// Row-major index of `(i, j)` in the packed upper triangle of an `n × n` matrix.
+pub fn packed_index(i: usize, j: usize, n: usize) -> usize {
+    let (i, j) = (i.min(j), i.max(j));
+    i * n - i * (i + 1) / 2 + j
+}
+
+/// The symbolic controller of one model.
+pub struct System {
+    /// Joints.
+    pub dof: usize,
+    /// 2·DOF.
+    pub state: usize,
+    /// STATE·(STATE+1)/2.
+    pub riccati_len: usize,
+    /// x = [q, q̇].
+    pub x: Vec<Id>,
+    /// S, full and symmetric (shared nodes for the two triangles).
+    pub s: Vec<Vec<Id>>,
+    /// S packed.
+    pub s_packed: Vec<Id>,
+    /// x_d.
+    pub x_ref: Vec<Id>,
+    /// u.
+    pub u: Vec<Id>,
+    /// Q.
+    pub q_weight: Vec<Vec<Id>>,
+    /// R.
+    pub r_weight: Vec<Vec<Id>>,
+    /// R⁻¹.
+    pub r_inv: Vec<Vec<Id>>,
+    /// M⁻¹.
+    pub m_inv: Vec<Vec<Id>>,
+    /// A of eq. 7.
+    pub a: Vec<Vec<Id>>,
+    /// B of eq. 7.
+    pub b: Vec<Vec<Id>>,
+    /// ẋ of eq. 6 (depends on u).
+    pub dynamics: Vec<Id>,
+    /// Ṡ of eq. 21, packed.
+    pub riccati: Vec<Id>,
+    /// u of eq. 33.
+    pub control: Vec<Id>,
+}
+
+fn weight_symbols(ctx: &mut Ctx, w: &Weight, field: &str) -> Vec<Vec<Id>> {
+    match w {
+        Weight::Diag(d) => {
+            let n = d.len();
+            (0..n)
+                .map(|i| {
+                    (0..n)
+                        .map(|j| {
+                            if i == j {
+                                ctx.named(&names::w_diag(field, i))
+                            } else {
+                                ctx.int(0)
+                            }
+                        })
+                        .collect()
+                })
+                .collect()
+        }
+        Weight::Full(m) => {
+            let n = m.len();
+            (0..n)
+                .map(|i| (0..n).map(|j| ctx.named(&names::w_full(field, i, j))).collect())
+                .collect()
+        }
+    }
+}
+
+/// `Σₖ a_k b_k`, skipping exact zeros.
+pub fn dot(ctx: &mut Ctx, a: &[Id], b: &[Id]) -> Id {
+    let mut terms = Vec::new();
+    for (&x, &y) in a.iter().zip(b) {
+        if ctx.is_zero(x) || ctx.is_zero(y) {
+            continue;
+        }
+        terms.push(ctx.mul2(x, y));
+    }
+    ctx.add(&terms)
+}
+
+/// Matrix product, skipping exact zeros.
+pub fn matmul(ctx: &mut Ctx, a: &[Vec<Id>], b: &[Vec<Id>]) -> Vec<Vec<Id>> {
+    let cols = b.first().map_or(0, Vec::len);
+    a.iter()
+        .map(|row| {
+            (0..cols)
+                .map(|j| {
+                    let col: Vec<Id> = b.iter().map(|r| r[j]).collect();
+                    dot(ctx, row, &col)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Matrix–vector product, skipping exact zeros.
+pub fn matvec(ctx: &mut Ctx, a: &[Vec<Id>], v: &[Id]) -> Vec<Id> {
+    a.iter().map(|row| dot(ctx, row, v)).collect()
+}
+
+/// Inverse of a symmetric positive definite matrix by symbolic LDLᵀ
+/// (no pivoting): M = L D Lᵀ, M⁻¹ = L⁻ᵀ D⁻¹ L⁻¹, upper triangle computed and
+/// mirrored.
+pub fn spd_inverse(ctx: &mut Ctx, m: &[Vec<Id>]) -> Vec<Vec<Id>> {
+    let n = m.len();
+    let zero = ctx.int(0);
+    let one = ctx.int(1);
+    let mut l = vec![vec![zero; n]; n];
+    let mut d = vec![zero; n];
+    for j in 0..n {
+        let mut sub = Vec::new();
+        for k in 0..j {
+            if !ctx.is_zero(l[j][k]) {
+                let l2 = ctx.pow(l[j][k], 2);
+                sub.push(ctx.mul2(l2, d[k]));
+            }
+        }
+        let s = ctx.add(&sub);
+        d[j] = ctx.sub(m[j][j], s);
+        l[j][j] = one;
+        for i in j + 1..n {
+            let mut sub = Vec::new();
+            for k in 0..j {
+                if !ctx.is_zero(l[i][k]) && !ctx.is_zero(l[j][k]) {
+                    sub.push(ctx.mul(&[l[i][k], l[j][k], d[k]]));
+                }
+            }
+            let s = ctx.add(&sub);
+            let num = ctx.sub(m[i][j], s);
+            l[i][j] = if ctx.is_zero(num) { zero } else { ctx.div(num, d[j]) };
+        }
+    }
+    // X = L⁻¹ (unit lower triangular) by forward substitution.
+    let mut x = vec![vec![zero; n]; n];
+    for i in 0..n {
+        x[i][i] = one;
+        for j in 0..i {
+            let mut terms = Vec::new();
+            for k in j..i {
+                if !ctx.is_zero(l[i][k]) && !ctx.is_zero(x[k][j]) {
+                    terms.push(ctx.mul2(l[i][k], x[k][j]));
+                }
+            }
+            let s = ctx.add(&terms);
+            x[i][j] = ctx.neg(s);
+        }
+    }
+    let dinv: Vec<Id> = d.iter().map(|&di| ctx.pow(di, -1)).collect();
+    let mut inv = vec![vec![zero; n]; n];
+    for i in 0..n {
+        for j in i..n {
+            let mut terms = Vec::new();
+            for k in j..n {
+                if !ctx.is_zero(x[k][i]) && !ctx.is_zero(x[k][j]) {
+                    terms.push(ctx.mul(&[x[k][i], x[k][j], dinv[k]]));
+                }
+            }
+            let v = ctx.add(&terms);
+            inv[i][j] = v;
+            inv[j][i] = v;
+        }
+    }
+    inv
+}
+
+impl System {
+    /// Builds every equation of the controller in the model's arena.
+    pub fn build(model: &mut Model) -> System {
+        let n = model.dof();
+        let ns = 2 * n;
+        let ctx = &mut model.ctx;
+        let zero = ctx.int(0);
+        let one = ctx.int(1);
+        let x: Vec<Id> = model.q.iter().chain(&model.dq).copied().collect();
+        let mut s_packed = Vec::new();
+        let mut s = vec![vec![zero; ns]; ns];
+        for i in 0..ns {
+            for j in i..ns {
+                let id = ctx.named(&names::s(i, j, ns));
+                s_packed.push(id);
+                s[i][j] = id;
+                s[j][i] = id;
+            }
+        }
+        let x_ref: Vec<Id> = (0..ns).map(|i| ctx.named(&names::x_ref(i))).collect();
+        let u: Vec<Id> = (0..n).map(|i| ctx.named(&names::u(i))).collect();
+        let q_weight = weight_symbols(ctx, &model.q_weight, "q_weight");
+        let r_weight = weight_symbols(ctx, &model.r_weight, "r_weight");
+        let r_inv = spd_inverse(ctx, &r_weight);
+        let m_inv = spd_inverse(ctx, &model.mass);
+        let minv_c = matmul(ctx, &m_inv, &model.coriolis);
+
+        // A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]]
+        let mut a = vec![vec![zero; ns]; ns];
+        let mut b = vec![vec![zero; n]; ns];
+        for i in 0..n {
+            a[i][n + i] = one;
+            for j in 0..n {
+                let v = ctx.neg(minv_c[i][j]);
+                a[n + i][n + j] = ctx.share(v);
+                b[n + i][j] = m_inv[i][j];
+            }
+        }
+
+        // ẋ = [q̇; M⁻¹(u − G − C q̇)]
+        let c_dq = matvec(ctx, &model.coriolis, &model.dq);
+        let rhs: Vec<Id> = (0..n)
+            .map(|i| {
+                let g = ctx.neg(model.gravity[i]);
+                let c = ctx.neg(c_dq[i]);
+                ctx.add(&[u[i], g, c])
+            })
+            .collect();
+        let ddq = matvec(ctx, &m_inv, &rhs);
+        let dynamics: Vec<Id> = model.dq.iter().copied().chain(ddq).collect();
+
+        // N = B R⁻¹ Bᵀ lives in the velocity block: N_vv = M⁻¹ R⁻¹ M⁻¹ (M symmetric).
+        let w = matmul(ctx, &m_inv, &r_inv);
+        let mut nvv = vec![vec![zero; n]; n];
+        for i in 0..n {
+            for j in i..n {
+                let v = dot(ctx, &w[i], &m_inv[j]);
+                let v = ctx.share(v);
+                nvv[i][j] = v;
+                nvv[j][i] = v;
+            }
+        }
+        // Rows of S restricted to the velocity columns, and N_vv times them.
+        let sv: Vec<Vec<Id>> = (0..ns).map(|i| (0..n).map(|k| s[i][n + k]).collect()).collect();
+        let nsv: Vec<Vec<Id>> = sv.iter().map(|row| matvec(ctx, &nvv, row)).collect();
+        let sa = matmul(ctx, &s, &a);
+        let mut riccati = Vec::with_capacity(ns * (ns + 1) / 2);
+        for i in 0..ns {
+            for j in i..ns {
+                // F = Q − S N S + S A + Aᵀ S; Ṡ = −F (eq. 21 as printed).
+                let sns = dot(ctx, &sv[i], &nsv[j]);
+                let neg_sns = ctx.neg(sns);
+                let f = ctx.add(&[q_weight[i][j], neg_sns, sa[i][j], sa[j][i]]);
+                riccati.push(ctx.neg(f));
+            }
+        }
+
+        // u = G − R⁻¹ Bᵀ S (x − x_ref) = G − R⁻¹ M⁻¹ (S (x − x_ref))_v
+        let e: Vec<Id> = x.iter().zip(&x_ref).map(|(&a, &b)| ctx.sub(a, b)).collect();
+        let se_v: Vec<Id> = (0..n).map(|l| dot(ctx, &s[n + l], &e)).collect();
+        let bse = matvec(ctx, &m_inv, &se_v);
+        let rbse = matvec(ctx, &r_inv, &bse);
+        let control: Vec<Id> = (0..n).map(|k| ctx.sub(model.gravity[k], rbse[k])).collect();
+
+        System {
+            dof: n,
+            state: ns,
+            riccati_len: ns * (ns + 1) / 2,
+            x,
+            s,
+            s_packed,
+            x_ref,
+            u,
+            q_weight,
+            r_weight,
+            r_inv,
+            m_inv,
+            a,
+            b,
+            dynamics,
+            riccati,
+            control,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn packed_index_is_row_major_upper_triangle() {
+        let mut k = 0;
+        for i in 0..6 {
+            for j in i..6 {
+                assert_eq!(packed_index(i, j, 6), k);
+                assert_eq!(packed_index(j, i, 6), k);
+                k += 1;
+            }
+        }
+        assert_eq!(k, 21);
+    }
+}
