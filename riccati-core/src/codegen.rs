@@ -331,12 +331,22 @@ impl Emitter<'_> {
     }
 }
 
-/// Emits one unrolled function.
-pub fn emit_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> EmittedFn {
-    let outputs = spec.shape.ids();
-    let order = ctx.reachable(&outputs);
+/// The CSE decision: the non-leaf nodes reachable from `outputs` that are
+/// used more than once, in id order (children first); each becomes one `let`.
+pub fn shared_nodes(ctx: &Ctx, outputs: &[Id]) -> Vec<Id> {
+    let order = ctx.reachable(outputs);
+    let uses = use_counts(ctx, &order, outputs);
+    order
+        .into_iter()
+        .filter(|id| {
+            uses.get(id).copied().unwrap_or(0) >= 2 && !matches!(ctx.node(*id), Node::Const(_) | Node::Sym(_))
+        })
+        .collect()
+}
+
+fn use_counts(ctx: &Ctx, order: &[Id], outputs: &[Id]) -> HashMap<Id, usize> {
     let mut uses: HashMap<Id, usize> = HashMap::new();
-    for &id in &order {
+    for &id in order {
         match ctx.node(id) {
             Node::Mul(fs) => {
                 for (b, k) in fs.iter() {
@@ -346,9 +356,15 @@ pub fn emit_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> Emi
             _ => ctx.for_each_child(id, |c| *uses.entry(c).or_default() += 1),
         }
     }
-    for &o in &outputs {
+    for &o in outputs {
         *uses.entry(o).or_default() += 1;
     }
+    uses
+}
+
+/// Emits one unrolled function.
+pub fn emit_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> EmittedFn {
+    let outputs = spec.shape.ids();
     let mut em = Emitter {
         ctx,
         inputs,
@@ -374,14 +390,10 @@ pub fn emit_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> Emi
             body.extend(quote!(let #n = #init;));
         }
     }
-    let mut temps = 0usize;
-    for &id in &order {
-        let shared = uses.get(&id).copied().unwrap_or(0) >= 2;
-        let leaf = matches!(ctx.node(id), Node::Const(_) | Node::Sym(_));
-        if shared && !leaf {
+    for (temps, id) in shared_nodes(ctx, &outputs).into_iter().enumerate() {
+        {
             let (e, _) = em.emit(id);
             let name = format_ident!("t{}", temps);
-            temps += 1;
             body.extend(quote!(let #name = #e;));
             em.bound.insert(id, name);
         }

@@ -251,16 +251,16 @@ impl Ctx {
     fn accumulate(&mut self, c: &mut Rational, terms: &mut BTreeMap<Id, Rational>, id: Id, scale: Rational) {
         match self.node(id).clone() {
             Node::Const(r) => {
-                let v = self.checked(r.mul(scale));
-                *c = self.checked(c.add(v));
+                let v = self.checked(r.checked_mul(scale));
+                *c = self.checked(c.checked_add(v));
             }
             Node::Add(k, ts) => {
-                let v = self.checked(k.mul(scale));
-                *c = self.checked(c.add(v));
+                let v = self.checked(k.checked_mul(scale));
+                *c = self.checked(c.checked_add(v));
                 for (t, w) in ts.iter() {
-                    let v = self.checked(w.mul(scale));
+                    let v = self.checked(w.checked_mul(scale));
                     let e = terms.entry(*t).or_insert(Rational::ZERO);
-                    *e = e.add(v).unwrap_or_else(|| {
+                    *e = e.checked_add(v).unwrap_or_else(|| {
                         self.fault.get_or_insert_with(|| "exact constant arithmetic overflowed".into());
                         Rational::ZERO
                     });
@@ -268,7 +268,7 @@ impl Ctx {
             }
             _ => {
                 let e = terms.entry(id).or_insert(Rational::ZERO);
-                match e.add(scale) {
+                match e.checked_add(scale) {
                     Some(v) => *e = v,
                     None => self.set_fault("exact constant arithmetic overflowed"),
                 }
@@ -332,7 +332,7 @@ impl Ctx {
                     return;
                 }
                 let p = self.checked(r.pow(k));
-                *coef = self.checked(coef.mul(p));
+                *coef = self.checked(coef.checked_mul(p));
             }
             Node::Mul(fs) => {
                 for (b, e) in fs.iter() {
@@ -342,7 +342,7 @@ impl Ctx {
             Node::Add(c, ts) if c.is_zero() && ts.len() == 1 => {
                 let (t, w) = ts[0];
                 let p = self.checked(w.pow(k));
-                *coef = self.checked(coef.mul(p));
+                *coef = self.checked(coef.checked_mul(p));
                 self.mul_accumulate(coef, facs, t, k);
             }
             _ => self.push_factor(facs, id, k),
@@ -508,21 +508,27 @@ impl Ctx {
 
     /// Replaces symbols by expressions everywhere in `e`.
     pub fn substitute(&mut self, e: Id, map: &HashMap<Sym, Id>) -> Id {
-        let mut memo = HashMap::new();
-        self.subst_rec(e, map, &mut memo)
+        let nodes: HashMap<Id, Id> = map.iter().map(|(s, v)| (self.var(*s), *v)).collect();
+        self.replace(e, &nodes)
     }
 
-    fn subst_rec(&mut self, e: Id, map: &HashMap<Sym, Id>, memo: &mut HashMap<Id, Id>) -> Id {
+    /// Replaces whole nodes (matched by id) everywhere in `e`, rebuilding the
+    /// rest through the canonical builders.
+    pub fn replace(&mut self, e: Id, map: &HashMap<Id, Id>) -> Id {
+        let mut memo = map.clone();
+        self.subst_rec(e, &mut memo)
+    }
+
+    fn subst_rec(&mut self, e: Id, memo: &mut HashMap<Id, Id>) -> Id {
         if let Some(&r) = memo.get(&e) {
             return r;
         }
         let r = match self.node(e).clone() {
-            Node::Const(_) => e,
-            Node::Sym(s) => map.get(&s).copied().unwrap_or(e),
+            Node::Const(_) | Node::Sym(_) => e,
             Node::Add(c, ts) => {
                 let mut parts = vec![self.num(c)];
                 for (t, w) in ts.iter() {
-                    let nt = self.subst_rec(*t, map, memo);
+                    let nt = self.subst_rec(*t, memo);
                     parts.push(self.scale(nt, *w));
                 }
                 self.add(&parts)
@@ -530,17 +536,59 @@ impl Ctx {
             Node::Mul(fs) => {
                 let mut parts = Vec::with_capacity(fs.len());
                 for (b, k) in fs.iter() {
-                    let nb = self.subst_rec(*b, map, memo);
+                    let nb = self.subst_rec(*b, memo);
                     parts.push(self.pow(nb, *k));
                 }
                 self.mul(&parts)
             }
             Node::Func(f, a) => {
-                let na = self.subst_rec(a, map, memo);
+                let na = self.subst_rec(a, memo);
                 self.func(f, na)
             }
             Node::Share(a) => {
-                let na = self.subst_rec(a, map, memo);
+                let na = self.subst_rec(a, memo);
+                self.share(na)
+            }
+        };
+        memo.insert(e, r);
+        r
+    }
+
+    /// Copies `e` from another arena into this one, matching symbols by name.
+    pub fn import(&mut self, other: &Ctx, e: Id) -> Id {
+        let mut memo = HashMap::new();
+        self.import_rec(other, e, &mut memo)
+    }
+
+    fn import_rec(&mut self, other: &Ctx, e: Id, memo: &mut HashMap<Id, Id>) -> Id {
+        if let Some(&r) = memo.get(&e) {
+            return r;
+        }
+        let r = match other.node(e).clone() {
+            Node::Const(c) => self.num(c),
+            Node::Sym(s) => self.named(other.symbol_name(s)),
+            Node::Add(c, ts) => {
+                let mut parts = vec![self.num(c)];
+                for (t, w) in ts.iter() {
+                    let nt = self.import_rec(other, *t, memo);
+                    parts.push(self.scale(nt, *w));
+                }
+                self.add(&parts)
+            }
+            Node::Mul(fs) => {
+                let mut parts = Vec::with_capacity(fs.len());
+                for (b, k) in fs.iter() {
+                    let nb = self.import_rec(other, *b, memo);
+                    parts.push(self.pow(nb, *k));
+                }
+                self.mul(&parts)
+            }
+            Node::Func(f, a) => {
+                let na = self.import_rec(other, a, memo);
+                self.func(f, na)
+            }
+            Node::Share(a) => {
+                let na = self.import_rec(other, a, memo);
                 self.share(na)
             }
         };
@@ -628,7 +676,7 @@ impl Ctx {
                     }
                     if !mag.is_one() {
                         let _ = write!(out, "{}*", if mag.is_integer() { mag.to_string() } else { format!("({mag})") });
-                        self.write_text(*t, 2, out);
+                        self.write_text(*t, 1, out);
                     } else {
                         self.write_text(*t, 1, out);
                     }
@@ -745,7 +793,8 @@ mod tests {
         assert!(c.is_zero(zero));
         let one = c.div(x2, x2);
         assert_eq!(c.as_const(one), Some(Rational::ONE));
-        assert_eq!(c.display(c.mul(&[two_x, y, x])), "2*x^2*y");
+        let e = c.mul(&[two_x, y, x]);
+        assert_eq!(c.display(e), "2*x^2*y");
     }
 
     #[test]
@@ -755,9 +804,11 @@ mod tests {
         let one = c.int(1);
         assert_eq!(c.add2(x, zero), x);
         assert_eq!(c.mul2(x, one), x);
-        assert!(c.is_zero(c.mul2(x, zero)));
+        let e = c.mul2(x, zero);
+        assert!(c.is_zero(e));
         assert_eq!(c.pow(x, 1), x);
-        assert_eq!(c.as_const(c.pow(x, 0)), Some(Rational::ONE));
+        let e = c.pow(x, 0);
+        assert_eq!(c.as_const(e), Some(Rational::ONE));
         let s0 = c.func(Func::Sin, zero);
         assert!(c.is_zero(s0));
     }
@@ -799,7 +850,8 @@ mod tests {
         assert_eq!(c.diff(lx, xs), c.pow(x, -1)); // d/dx ln x = 1/x
         let ex = c.func(Func::Exp, x);
         assert_eq!(c.diff(ex, xs), ex); // d/dx exp x = exp x
-        assert!(c.is_zero(c.diff(y, xs)));
+        let e = c.diff(y, xs);
+        assert!(c.is_zero(e));
     }
 
     #[test]

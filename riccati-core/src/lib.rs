@@ -23,6 +23,9 @@
 //! assert!(modules[0].to_file_text("example.rs").contains("pub fn riccati_rhs"));
 //! ```
 
+// Index loops over small matrices read like the equations they implement.
+#![allow(clippy::needless_range_loop)]
+
 pub mod codegen;
 pub mod error;
 pub mod expr;

@@ -26,9 +26,10 @@ pub struct Module {
     pub riccati_len: usize,
 }
 
-/// Lints the unrolled code trips on purpose (long literal lists, `x * x`
-/// instead of `powi`), allowed on the module.
-pub const MODULE_ALLOWS: &str = "clippy::all";
+/// Lints allowed on every generated module: a model constant near π is the
+/// user's, not a typo (`approx_constant`), and macro-expanded tokens carry
+/// one call-site span, which `possible_missing_comma` misreads.
+pub const MODULE_ALLOWS: &str = "clippy::approx_constant, clippy::possible_missing_comma";
 
 fn sym_of(ctx: &Ctx, id: Id) -> Sym {
     match ctx.node(id) {

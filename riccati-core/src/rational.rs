@@ -89,13 +89,13 @@ impl Rational {
     }
 
     /// Checked sum.
-    pub fn add(self, o: Rational) -> Option<Rational> {
+    pub fn checked_add(self, o: Rational) -> Option<Rational> {
         let n = i128::from(self.num) * i128::from(o.den) + i128::from(o.num) * i128::from(self.den);
         Rational::new(n, i128::from(self.den) * i128::from(o.den))
     }
 
     /// Checked product.
-    pub fn mul(self, o: Rational) -> Option<Rational> {
+    pub fn checked_mul(self, o: Rational) -> Option<Rational> {
         Rational::new(
             i128::from(self.num) * i128::from(o.num),
             i128::from(self.den) * i128::from(o.den),
@@ -103,7 +103,7 @@ impl Rational {
     }
 
     /// Negation (always exact: `num` is never `i64::MIN` after reduction of an `i128`).
-    pub fn neg(self) -> Option<Rational> {
+    pub fn checked_neg(self) -> Option<Rational> {
         Rational::new(-i128::from(self.num), i128::from(self.den))
     }
 
@@ -117,7 +117,7 @@ impl Rational {
         let base = if k < 0 { self.recip()? } else { self };
         let mut acc = Rational::ONE;
         for _ in 0..k.unsigned_abs() {
-            acc = acc.mul(base)?;
+            acc = acc.checked_mul(base)?;
         }
         Some(acc)
     }
@@ -215,11 +215,11 @@ mod tests {
     #[test]
     fn arithmetic_is_exact_and_checked() {
         let half = Rational::new(1, 2).unwrap();
-        assert_eq!(half.add(half), Some(Rational::ONE));
-        assert_eq!(half.mul(Rational::int(-4)), Some(Rational::int(-2)));
+        assert_eq!(half.checked_add(half), Some(Rational::ONE));
+        assert_eq!(half.checked_mul(Rational::int(-4)), Some(Rational::int(-2)));
         assert_eq!(Rational::int(2).pow(-3), Rational::new(1, 8));
         assert_eq!(Rational::ZERO.pow(-1), None);
-        assert_eq!(Rational::int(i64::MAX).mul(Rational::int(2)), None);
+        assert_eq!(Rational::int(i64::MAX).checked_mul(Rational::int(2)), None);
         assert_eq!(Rational::new(3, -6), Rational::new(-1, 2));
     }
 }

@@ -1,8 +1,64 @@
-fn main() {
-    let path = std::env::args().nth(1).unwrap();
-    let text = std::fs::read_to_string(&path).unwrap();
-    match riccati_core::generate_from_file(&text) {
-        Ok(ms) => for m in ms { println!("{}", m.to_file_text(&path)); for (n, o) in &m.stats { eprintln!("{n}: {o}"); } },
-        Err(e) => eprintln!("{}", e.render(&path)),
+//! `cargo xtask`: the workspace's task runner (see `xtask::` for the tasks).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use xtask::{generate_model_file, generate_workspace, TaskError};
+
+const USAGE: &str = "\
+usage:
+  cargo xtask generate [--check]                        regenerate generated/src from arm-models/src
+  cargo xtask generate --model FILE --out DIR [--check]  generate DIR/<name>.rs for each arm! block in FILE
+
+--check writes nothing and fails (exit 1), naming the stale files, when the output would differ.
+Invalid model text exits with code 2 and `file:line:col: message` lines.";
+
+fn run(args: &[String]) -> Result<(), TaskError> {
+    let Some(cmd) = args.first() else {
+        return Err(TaskError::Other(USAGE.into()));
+    };
+    match cmd.as_str() {
+        "generate" => {
+            let mut check = false;
+            let mut model = None;
+            let mut out = None;
+            let mut it = args[1..].iter();
+            while let Some(a) = it.next() {
+                match a.as_str() {
+                    "--check" => check = true,
+                    "--model" => model = it.next().map(PathBuf::from),
+                    "--out" => out = it.next().map(PathBuf::from),
+                    other => return Err(TaskError::Other(format!("unknown argument `{other}`\n{USAGE}"))),
+                }
+            }
+            let generated = match (model, out) {
+                (None, None) => generate_workspace(check)?,
+                (Some(m), Some(o)) => generate_model_file(&m, &o, check)?,
+                _ => return Err(TaskError::Other(format!("--model and --out go together\n{USAGE}"))),
+            };
+            for g in &generated {
+                print!("{}", g.summary());
+            }
+            if check {
+                println!("{} generated file(s) up to date", generated.len());
+            }
+            Ok(())
+        }
+        "help" | "--help" | "-h" => {
+            println!("{USAGE}");
+            Ok(())
+        }
+        other => Err(TaskError::Other(format!("unknown task `{other}`\n{USAGE}"))),
+    }
+}
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    match run(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{e}");
+            ExitCode::from(e.exit_code() as u8)
+        }
     }
 }
