@@ -265,7 +265,11 @@ impl Emitter<'_> {
                 }
             }
         }
-        let prec = if parts.len() == 1 { Prec::Prod } else { Prec::Sum };
+        let prec = if parts.len() == 1 {
+            Prec::Prod
+        } else {
+            Prec::Sum
+        };
         (out, prec)
     }
 
@@ -339,7 +343,8 @@ pub fn shared_nodes(ctx: &Ctx, outputs: &[Id]) -> Vec<Id> {
     order
         .into_iter()
         .filter(|id| {
-            uses.get(id).copied().unwrap_or(0) >= 2 && !matches!(ctx.node(*id), Node::Const(_) | Node::Sym(_))
+            uses.get(id).copied().unwrap_or(0) >= 2
+                && !matches!(ctx.node(*id), Node::Const(_) | Node::Sym(_))
         })
         .collect()
 }

@@ -11,6 +11,9 @@ pub struct Error {
     pub span: Span,
     /// What is wrong, in one sentence.
     pub message: String,
+    /// A text location (1-based line and column) for errors found before
+    /// tokenising, where there is no span.
+    pub location: Option<(usize, usize)>,
 }
 
 impl Error {
@@ -19,12 +22,25 @@ impl Error {
         Error {
             span,
             message: message.into(),
+            location: None,
+        }
+    }
+
+    /// A new error at a 1-based text location.
+    pub fn at(line: usize, column: usize, message: impl Into<String>) -> Error {
+        Error {
+            span: Span::call_site(),
+            message: message.into(),
+            location: Some((line, column)),
         }
     }
 
     /// `line:col` (1-based) of the error's start, when spans carry locations
     /// (always outside a proc macro; `proc-macro2`'s `span-locations` feature).
     pub fn line_col(&self) -> (usize, usize) {
+        if let Some(loc) = self.location {
+            return loc;
+        }
         let lc = self.span.start();
         (lc.line, lc.column + 1)
     }

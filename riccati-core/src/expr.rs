@@ -63,7 +63,14 @@ pub enum Func {
 
 impl Func {
     /// All functions, in the order of their names.
-    pub const ALL: [Func; 6] = [Func::Sin, Func::Cos, Func::Tan, Func::Exp, Func::Ln, Func::Sqrt];
+    pub const ALL: [Func; 6] = [
+        Func::Sin,
+        Func::Cos,
+        Func::Tan,
+        Func::Exp,
+        Func::Ln,
+        Func::Sqrt,
+    ];
 
     /// The name used in the arm language and as the `f64` method.
     pub fn name(self) -> &'static str {
@@ -248,7 +255,13 @@ impl Ctx {
         }
     }
 
-    fn accumulate(&mut self, c: &mut Rational, terms: &mut BTreeMap<Id, Rational>, id: Id, scale: Rational) {
+    fn accumulate(
+        &mut self,
+        c: &mut Rational,
+        terms: &mut BTreeMap<Id, Rational>,
+        id: Id,
+        scale: Rational,
+    ) {
         match self.node(id).clone() {
             Node::Const(r) => {
                 let v = self.checked(r.checked_mul(scale));
@@ -261,7 +274,8 @@ impl Ctx {
                     let v = self.checked(w.checked_mul(scale));
                     let e = terms.entry(*t).or_insert(Rational::ZERO);
                     *e = e.checked_add(v).unwrap_or_else(|| {
-                        self.fault.get_or_insert_with(|| "exact constant arithmetic overflowed".into());
+                        self.fault
+                            .get_or_insert_with(|| "exact constant arithmetic overflowed".into());
                         Rational::ZERO
                     });
                 }
@@ -324,7 +338,13 @@ impl Ctx {
         self.scale(a, Rational::MINUS_ONE)
     }
 
-    fn mul_accumulate(&mut self, coef: &mut Rational, facs: &mut BTreeMap<Id, i32>, id: Id, k: i32) {
+    fn mul_accumulate(
+        &mut self,
+        coef: &mut Rational,
+        facs: &mut BTreeMap<Id, i32>,
+        id: Id,
+        k: i32,
+    ) {
         match self.node(id).clone() {
             Node::Const(r) => {
                 if r.is_zero() && k < 0 {
@@ -370,7 +390,10 @@ impl Ctx {
         if coef.is_one() {
             base
         } else {
-            self.intern(Node::Add(Rational::ZERO, vec![(base, coef)].into_boxed_slice()))
+            self.intern(Node::Add(
+                Rational::ZERO,
+                vec![(base, coef)].into_boxed_slice(),
+            ))
         }
     }
 
@@ -675,14 +698,27 @@ impl Ctx {
                         out.push_str(" + ");
                     }
                     if !mag.is_one() {
-                        let _ = write!(out, "{}*", if mag.is_integer() { mag.to_string() } else { format!("({mag})") });
+                        let _ = write!(
+                            out,
+                            "{}*",
+                            if mag.is_integer() {
+                                mag.to_string()
+                            } else {
+                                format!("({mag})")
+                            }
+                        );
                         self.write_text(*t, 1, out);
                     } else {
                         self.write_text(*t, 1, out);
                     }
                 }
                 if !c.is_zero() {
-                    let _ = write!(out, " {} {}", if c.is_negative() { "-" } else { "+" }, c.abs());
+                    let _ = write!(
+                        out,
+                        " {} {}",
+                        if c.is_negative() { "-" } else { "+" },
+                        c.abs()
+                    );
                 }
                 if wrap {
                     out.push(')');
@@ -699,7 +735,15 @@ impl Ctx {
                     }
                     self.write_text(*b, 3, out);
                     if *k != 1 {
-                        let _ = write!(out, "^{}", if *k < 0 { format!("({k})") } else { k.to_string() });
+                        let _ = write!(
+                            out,
+                            "^{}",
+                            if *k < 0 {
+                                format!("({k})")
+                            } else {
+                                k.to_string()
+                            }
+                        );
                     }
                 }
                 if wrap {
@@ -746,10 +790,12 @@ impl Evaluator {
             val[i] = match node {
                 Node::Const(r) => r.to_f64(),
                 Node::Sym(s) => env.get(s.index()).copied().unwrap_or(f64::NAN),
-                Node::Add(c, ts) => ts
+                Node::Add(c, ts) => ts.iter().fold(c.to_f64(), |acc, (t, w)| {
+                    acc + w.to_f64() * val[self.slot[t]]
+                }),
+                Node::Mul(fs) => fs
                     .iter()
-                    .fold(c.to_f64(), |acc, (t, w)| acc + w.to_f64() * val[self.slot[t]]),
-                Node::Mul(fs) => fs.iter().fold(1.0, |acc, (b, k)| acc * val[self.slot[b]].powi(*k)),
+                    .fold(1.0, |acc, (b, k)| acc * val[self.slot[b]].powi(*k)),
                 Node::Func(f, a) => f.apply(val[self.slot[a]]),
                 Node::Share(a) => val[self.slot[a]],
             };

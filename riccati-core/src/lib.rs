@@ -67,6 +67,9 @@ pub fn expand(body: TokenStream) -> TokenStream {
 /// top level or in inline modules), with the span of each macro path.
 pub fn find_arm_blocks(text: &str) -> Result<Vec<(TokenStream, Span)>, Errors> {
     let file = syn::parse_file(text).map_err(|e| {
+        if let Some(d) = delimiter_error(text) {
+            return Errors::one(d);
+        }
         let mut out = Errors::default();
         for err in e {
             out.push(Error::new(err.span(), err.to_string()));
@@ -84,11 +87,123 @@ pub fn find_arm_blocks(text: &str) -> Result<Vec<(TokenStream, Span)>, Errors> {
     Ok(blocks)
 }
 
+/// The first unbalanced delimiter of a source text, located like rustc does
+/// (at the unclosed opener), skipping comments, strings and char literals.
+fn delimiter_error(text: &str) -> Option<Error> {
+    let chars: Vec<char> = text.chars().collect();
+    let (mut line, mut col) = (1usize, 1usize);
+    let mut stack: Vec<(char, usize, usize)> = Vec::new();
+    let mut i = 0;
+    let advance = |c: char, line: &mut usize, col: &mut usize| {
+        if c == '\n' {
+            *line += 1;
+            *col = 1;
+        } else {
+            *col += 1;
+        }
+    };
+    while i < chars.len() {
+        let c = chars[i];
+        let next = chars.get(i + 1).copied();
+        if c == '/' && next == Some('/') {
+            while i < chars.len() && chars[i] != '\n' {
+                advance(chars[i], &mut line, &mut col);
+                i += 1;
+            }
+            continue;
+        }
+        if c == '/' && next == Some('*') {
+            let mut depth = 0;
+            while i < chars.len() {
+                if chars[i] == '/' && chars.get(i + 1) == Some(&'*') {
+                    depth += 1;
+                } else if chars[i] == '*' && chars.get(i + 1) == Some(&'/') {
+                    depth -= 1;
+                    if depth == 0 {
+                        advance('*', &mut line, &mut col);
+                        advance('/', &mut line, &mut col);
+                        i += 2;
+                        break;
+                    }
+                }
+                advance(chars[i], &mut line, &mut col);
+                i += 1;
+            }
+            continue;
+        }
+        if c == '"' {
+            advance(c, &mut line, &mut col);
+            i += 1;
+            while i < chars.len() && chars[i] != '"' {
+                if chars[i] == '\\' {
+                    advance(chars[i], &mut line, &mut col);
+                    i += 1;
+                }
+                if i < chars.len() {
+                    advance(chars[i], &mut line, &mut col);
+                    i += 1;
+                }
+            }
+            advance('"', &mut line, &mut col);
+            i += 1;
+            continue;
+        }
+        if c == '\'' && (chars.get(i + 2) == Some(&'\'') || next == Some('\\')) {
+            // a char literal: skip to its closing quote
+            advance(c, &mut line, &mut col);
+            i += 1;
+            while i < chars.len() && chars[i] != '\'' {
+                if chars[i] == '\\' {
+                    advance(chars[i], &mut line, &mut col);
+                    i += 1;
+                }
+                advance(chars[i], &mut line, &mut col);
+                i += 1;
+            }
+            advance('\'', &mut line, &mut col);
+            i += 1;
+            continue;
+        }
+        match c {
+            '(' | '[' | '{' => stack.push((c, line, col)),
+            ')' | ']' | '}' => {
+                let open = match c {
+                    ')' => '(',
+                    ']' => '[',
+                    _ => '{',
+                };
+                match stack.pop() {
+                    Some((o, _, _)) if o == open => {}
+                    Some((o, l, cl)) => {
+                        return Some(Error::at(
+                            l,
+                            cl,
+                            format!("mismatched closing delimiter: `{c}` at {line}:{col} closes this unclosed `{o}`"),
+                        ))
+                    }
+                    None => return Some(Error::at(line, col, format!("unexpected closing delimiter: `{c}`"))),
+                }
+            }
+            _ => {}
+        }
+        advance(c, &mut line, &mut col);
+        i += 1;
+    }
+    stack
+        .pop()
+        .map(|(o, l, c)| Error::at(l, c, format!("this `{o}` is never closed")))
+}
+
 fn collect_blocks(items: &[syn::Item], out: &mut Vec<(TokenStream, Span)>) {
     for item in items {
         match item {
             syn::Item::Macro(m) if m.mac.path.segments.last().is_some_and(|s| s.ident == "arm") => {
-                let span = m.mac.path.segments.last().map_or_else(Span::call_site, |s| s.ident.span());
+                let span = m
+                    .mac
+                    .path
+                    .segments
+                    .last()
+                    .map_or_else(Span::call_site, |s| s.ident.span());
                 out.push((m.mac.tokens.clone(), span));
             }
             syn::Item::Mod(m) => {

@@ -26,7 +26,11 @@ impl Weight {
     pub fn dense(&self) -> Vec<Vec<f64>> {
         match self {
             Weight::Diag(d) => (0..d.len())
-                .map(|i| (0..d.len()).map(|j| if i == j { d[i] } else { 0.0 }).collect())
+                .map(|i| {
+                    (0..d.len())
+                        .map(|j| if i == j { d[i] } else { 0.0 })
+                        .collect()
+                })
                 .collect(),
             Weight::Full(m) => m.clone(),
         }
@@ -90,14 +94,17 @@ impl Model {
 }
 
 const RUST_KEYWORDS: &[&str] = &[
-    "as", "async", "await", "break", "const", "continue", "crate", "dyn", "else", "enum", "extern", "false", "fn",
-    "for", "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut", "pub", "ref", "return", "self", "Self",
-    "static", "struct", "super", "trait", "true", "type", "unsafe", "use", "where", "while", "abstract", "become",
-    "box", "do", "final", "macro", "override", "priv", "typeof", "unsized", "virtual", "yield", "try", "gen",
+    "as", "async", "await", "break", "const", "continue", "crate", "dyn", "else", "enum", "extern",
+    "false", "fn", "for", "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut", "pub",
+    "ref", "return", "self", "Self", "static", "struct", "super", "trait", "true", "type",
+    "unsafe", "use", "where", "while", "abstract", "become", "box", "do", "final", "macro",
+    "override", "priv", "typeof", "unsized", "virtual", "yield", "try", "gen",
 ];
 
 /// Names the generated code uses itself.
-const RESERVED: &[&str] = &["p", "q", "dq", "x", "x_ref", "s", "u", "q_weight", "r_weight", "core", "std"];
+const RESERVED: &[&str] = &[
+    "p", "q", "dq", "x", "x_ref", "s", "u", "q_weight", "r_weight", "core", "std",
+];
 
 fn reserved_reason(name: &str) -> Option<String> {
     if RUST_KEYWORDS.contains(&name) {
@@ -109,7 +116,9 @@ fn reserved_reason(name: &str) -> Option<String> {
     let mut ch = name.chars();
     let first = ch.next();
     if matches!(first, Some('s' | 'S' | 't')) && ch.next().is_some_and(|c| c.is_ascii_digit()) {
-        return Some(format!("`{name}` clashes with the generated code's names (s11.., t0..)"));
+        return Some(format!(
+            "`{name}` clashes with the generated code's names (s11.., t0..)"
+        ));
     }
     if name.starts_with("__") || name.starts_with("r#") {
         return Some(format!("`{name}` is reserved"));
@@ -139,7 +148,9 @@ fn numerically_equal(ctx: &Ctx, a: Id, b: Id) -> bool {
     let ev = Evaluator::new(ctx, &[a, b]);
     let mut rng = Rng::new(7);
     (0..8).all(|_| {
-        let env: Vec<f64> = (0..ctx.symbol_count()).map(|_| rng.uniform(0.3, 1.7)).collect();
+        let env: Vec<f64> = (0..ctx.symbol_count())
+            .map(|_| rng.uniform(0.3, 1.7))
+            .collect();
         let v = ev.eval(&env);
         (v[0] - v[1]).abs() <= 1e-12 * (1.0 + v[0].abs().max(v[1].abs()))
     })
@@ -181,7 +192,10 @@ impl Lowerer<'_> {
                 let is_param = self.params.contains(&name);
                 match scope {
                     Scope::Constants if is_joint || is_vel || is_param => {
-                        return Err(Error::new(id.span(), format!("expected a number, found `{name}`")));
+                        return Err(Error::new(
+                            id.span(),
+                            format!("expected a number, found `{name}`"),
+                        ));
                     }
                     Scope::Positions if is_vel => {
                         return Err(Error::new(
@@ -191,7 +205,10 @@ impl Lowerer<'_> {
                     }
                     _ if is_joint || is_vel || is_param => self.ctx.named(&name),
                     Scope::Constants => {
-                        return Err(Error::new(id.span(), format!("expected a number, found `{name}`")));
+                        return Err(Error::new(
+                            id.span(),
+                            format!("expected a number, found `{name}`"),
+                        ));
                     }
                     _ => {
                         let vel = if scope == Scope::States {
@@ -264,29 +281,46 @@ fn vector<'a>(v: &'a Value, len: usize, what: &str, unit: &str) -> Result<Vec<&'
             if items.len() != len {
                 return Err(Error::new(
                     *span,
-                    format!("{what} must have {len} entries ({unit}), found {}", items.len()),
+                    format!(
+                        "{what} must have {len} entries ({unit}), found {}",
+                        items.len()
+                    ),
                 ));
             }
             items
                 .iter()
                 .map(|it| match it {
                     Value::Expr(e) => Ok(e),
-                    Value::List(_, s) => Err(Error::new(*s, format!("expected a scalar entry of {what}, found a list"))),
+                    Value::List(_, s) => Err(Error::new(
+                        *s,
+                        format!("expected a scalar entry of {what}, found a list"),
+                    )),
                 })
                 .collect()
         }
-        Value::Expr(e) => Err(Error::new(e.span(), format!("{what} must be a list `[..]` of {len} entries"))),
+        Value::Expr(e) => Err(Error::new(
+            e.span(),
+            format!("{what} must be a list `[..]` of {len} entries"),
+        )),
     }
 }
 
 /// A `len × len` matrix of expressions, or an error at the offending row.
-fn matrix<'a>(v: &'a Value, len: usize, what: &str, unit: &str) -> Result<Vec<Vec<&'a Expr>>, Error> {
+fn matrix<'a>(
+    v: &'a Value,
+    len: usize,
+    what: &str,
+    unit: &str,
+) -> Result<Vec<Vec<&'a Expr>>, Error> {
     match v {
         Value::List(rows, span) => {
             if rows.len() != len {
                 return Err(Error::new(
                     *span,
-                    format!("{what} must be {len}×{len} ({unit}), found {} rows", rows.len()),
+                    format!(
+                        "{what} must be {len}×{len} ({unit}), found {} rows",
+                        rows.len()
+                    ),
                 ));
             }
             rows.iter()
@@ -294,7 +328,10 @@ fn matrix<'a>(v: &'a Value, len: usize, what: &str, unit: &str) -> Result<Vec<Ve
                 .map(|(i, r)| match r {
                     Value::List(items, rspan) if items.len() != len => Err(Error::new(
                         *rspan,
-                        format!("row {i} of {what} must have {len} entries ({unit}), found {}", items.len()),
+                        format!(
+                            "row {i} of {what} must have {len} entries ({unit}), found {}",
+                            items.len()
+                        ),
                     )),
                     Value::List(..) => vector(r, len, what, unit),
                     Value::Expr(e) => Err(Error::new(
@@ -304,7 +341,10 @@ fn matrix<'a>(v: &'a Value, len: usize, what: &str, unit: &str) -> Result<Vec<Ve
                 })
                 .collect()
         }
-        Value::Expr(e) => Err(Error::new(e.span(), format!("{what} must be a nested list `[[..], ..]`"))),
+        Value::Expr(e) => Err(Error::new(
+            e.span(),
+            format!("{what} must be a nested list `[[..], ..]`"),
+        )),
     }
 }
 
@@ -323,10 +363,18 @@ fn weight(
         for e in items {
             let x = low.constant(e)?;
             if strict && x <= 0.0 {
-                return Err(Error::new(e.span(), format!("{what} entries must be > 0 (R must be positive definite), found {x}")));
+                return Err(Error::new(
+                    e.span(),
+                    format!("{what} entries must be > 0 (R must be positive definite), found {x}"),
+                ));
             }
             if !strict && x < 0.0 {
-                return Err(Error::new(e.span(), format!("{what} entries must be ≥ 0 (Q must be positive semidefinite), found {x}")));
+                return Err(Error::new(
+                    e.span(),
+                    format!(
+                        "{what} entries must be ≥ 0 (Q must be positive semidefinite), found {x}"
+                    ),
+                ));
             }
             out.push(x);
         }
@@ -344,21 +392,34 @@ fn weight(
             if m[i][j] != m[j][i] {
                 return Err(Error::new(
                     rows[i][j].span(),
-                    format!("{what} must be symmetric: [{i}][{j}] = {} but [{j}][{i}] = {}", m[i][j], m[j][i]),
+                    format!(
+                        "{what} must be symmetric: [{i}][{j}] = {} but [{j}][{i}] = {}",
+                        m[i][j], m[j][i]
+                    ),
                 ));
             }
         }
     }
     // Cholesky: R must be positive definite, Q positive semidefinite (with a
     // relative jitter that accepts exact zeros and exact singular blocks).
-    let scale = (0..len).map(|i| m[i][i].abs()).fold(0.0, f64::max).max(1e-300);
+    let scale = (0..len)
+        .map(|i| m[i][i].abs())
+        .fold(0.0, f64::max)
+        .max(1e-300);
     let jitter = if strict { 0.0 } else { 1e-12 * scale };
     let mut l = vec![vec![0.0; len]; len];
     for j in 0..len {
         let d = m[j][j] + jitter - (0..j).map(|k| l[j][k] * l[j][k]).sum::<f64>();
         if d <= 0.0 || !d.is_finite() {
-            let kind = if strict { "positive definite" } else { "positive semidefinite" };
-            return Err(Error::new(rows[j][j].span(), format!("{what} must be {kind}; it fails at row {j}")));
+            let kind = if strict {
+                "positive definite"
+            } else {
+                "positive semidefinite"
+            };
+            return Err(Error::new(
+                rows[j][j].span(),
+                format!("{what} must be {kind}; it fails at row {j}"),
+            ));
         }
         l[j][j] = d.sqrt();
         for i in j + 1..len {
@@ -373,11 +434,17 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
     let mut errs = Errors::default();
     let name = def.name.value.to_string();
     if let Some(r) = reserved_reason(&name) {
-        errs.push(Error::new(def.name.value.span(), format!("invalid arm name: {r}")));
+        errs.push(Error::new(
+            def.name.value.span(),
+            format!("invalid arm name: {r}"),
+        ));
     }
     let (joint_ids, joints_span) = &def.joints.value;
     if joint_ids.is_empty() {
-        errs.push(Error::new(*joints_span, "the joint list is empty; an arm needs at least one joint"));
+        errs.push(Error::new(
+            *joints_span,
+            "the joint list is empty; an arm needs at least one joint",
+        ));
     }
     let mut joints: Vec<String> = Vec::new();
     for j in joint_ids {
@@ -395,26 +462,45 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         if let Some(k) = velocities.iter().position(|v| *v == n) {
             errs.push(Error::new(
                 id.span(),
-                format!("joint `{n}` clashes with the velocity of joint `{}`", joints[k]),
+                format!(
+                    "joint `{n}` clashes with the velocity of joint `{}`",
+                    joints[k]
+                ),
             ));
         }
         let _ = j;
     }
-    let param_defs: Vec<(Ident, Expr)> = def.params.as_ref().map(|p| p.value.clone()).unwrap_or_default();
+    let param_defs: Vec<(Ident, Expr)> = def
+        .params
+        .as_ref()
+        .map(|p| p.value.clone())
+        .unwrap_or_default();
     let mut params: Vec<String> = Vec::new();
     for (id, _) in &param_defs {
         let n = id.to_string();
         if params.contains(&n) {
-            errs.push(Error::new(id.span(), format!("parameter `{n}` is declared twice")));
+            errs.push(Error::new(
+                id.span(),
+                format!("parameter `{n}` is declared twice"),
+            ));
         } else if joints.contains(&n) {
-            errs.push(Error::new(id.span(), format!("parameter `{n}` shadows the joint `{n}`")));
+            errs.push(Error::new(
+                id.span(),
+                format!("parameter `{n}` shadows the joint `{n}`"),
+            ));
         } else if let Some(k) = velocities.iter().position(|v| *v == n) {
             errs.push(Error::new(
                 id.span(),
-                format!("parameter `{n}` shadows the velocity of joint `{}`", joints[k]),
+                format!(
+                    "parameter `{n}` shadows the velocity of joint `{}`",
+                    joints[k]
+                ),
             ));
         } else if let Some(r) = reserved_reason(&n) {
-            errs.push(Error::new(id.span(), format!("invalid parameter name: {r}")));
+            errs.push(Error::new(
+                id.span(),
+                format!("invalid parameter name: {r}"),
+            ));
         }
         params.push(n);
     }
@@ -442,14 +528,21 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
     }
 
     let joint_unit = format!("one per joint of [{}]", joints.join(", "));
-    let state_unit = format!("one per state of [{}, {}]", joints.join(", "), velocities.join(", "));
+    let state_unit = format!(
+        "one per state of [{}, {}]",
+        joints.join(", "),
+        velocities.join(", ")
+    );
     let mut source = SourceText::default();
 
     // M(q)
     let mut mass = Vec::new();
     match matrix(&def.mass.value, n, "mass", &joint_unit) {
         Ok(rows) => {
-            source.mass = rows.iter().map(|r| r.iter().map(|e| e.to_text()).collect()).collect();
+            source.mass = rows
+                .iter()
+                .map(|r| r.iter().map(|e| e.to_text()).collect())
+                .collect();
             let mut ok = true;
             for row in &rows {
                 let mut out = Vec::new();
@@ -491,7 +584,11 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
     if let Some(c) = &def.coriolis {
         match matrix(&c.value, n, "coriolis", &joint_unit) {
             Ok(rows) => {
-                source.coriolis = Some(rows.iter().map(|r| r.iter().map(|e| e.to_text()).collect()).collect());
+                source.coriolis = Some(
+                    rows.iter()
+                        .map(|r| r.iter().map(|e| e.to_text()).collect())
+                        .collect(),
+                );
                 for row in &rows {
                     let mut out = Vec::new();
                     for e in row {
@@ -531,8 +628,22 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         }
     }
 
-    let q_weight = weight(&mut low, &def.q_weight.value, 2 * n, "q_weight", &state_unit, false);
-    let r_weight = weight(&mut low, &def.r_weight.value, n, "r_weight", &joint_unit, true);
+    let q_weight = weight(
+        &mut low,
+        &def.q_weight.value,
+        2 * n,
+        "q_weight",
+        &state_unit,
+        false,
+    );
+    let r_weight = weight(
+        &mut low,
+        &def.r_weight.value,
+        n,
+        "r_weight",
+        &joint_unit,
+        true,
+    );
     let (q_weight, r_weight) = match (q_weight, r_weight) {
         (Ok(a), Ok(b)) => (a, b),
         (a, b) => {
@@ -549,7 +660,10 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         coriolis = christoffel(&mut ctx, &mass, &q, &dq);
     }
     if let Some(v) = potential {
-        let syms: Vec<_> = joints.iter().map(|j| ctx.lookup_symbol(j).expect("joint symbol")).collect();
+        let syms: Vec<_> = joints
+            .iter()
+            .map(|j| ctx.lookup_symbol(j).expect("joint symbol"))
+            .collect();
         gravity = syms.iter().map(|s| ctx.diff(v, *s)).collect();
     }
     if let Some(f) = ctx.take_fault() {

@@ -65,9 +65,15 @@ impl Inputs<'_> {
             for (i, row) in ids.iter().enumerate() {
                 for (j, &id) in row.iter().enumerate() {
                     let expr = match w {
-                        Weight::Diag(_) if i == j => { let i = idx(i); quote!(p.#f[#i]) },
+                        Weight::Diag(_) if i == j => {
+                            let i = idx(i);
+                            quote!(p.#f[#i])
+                        }
                         Weight::Diag(_) => continue,
-                        Weight::Full(_) if i <= j => { let (i, j) = (idx(i), idx(j)); quote!(p.#f[#i][#j]) },
+                        Weight::Full(_) if i <= j => {
+                            let (i, j) = (idx(i), idx(j));
+                            quote!(p.#f[#i][#j])
+                        }
                         Weight::Full(_) => continue,
                     };
                     map.insert(sym_of(ctx, id), Input::Inline { expr, arg: "p" });
@@ -84,7 +90,10 @@ impl Inputs<'_> {
                 sym_of(ctx, self.model.q[i]),
                 Input::Local {
                     name: j.clone(),
-                    init: { let i = idx(i); quote!(q[#i]) },
+                    init: {
+                        let i = idx(i);
+                        quote!(q[#i])
+                    },
                     arg: "q",
                 },
             );
@@ -92,7 +101,10 @@ impl Inputs<'_> {
                 sym_of(ctx, self.model.dq[i]),
                 Input::Local {
                     name: format!("d{j}"),
-                    init: { let i = idx(i); quote!(dq[#i]) },
+                    init: {
+                        let i = idx(i);
+                        quote!(dq[#i])
+                    },
                     arg: "dq",
                 },
             );
@@ -109,7 +121,10 @@ impl Inputs<'_> {
                 sym_of(ctx, self.model.q[i]),
                 Input::Local {
                     name: j.clone(),
-                    init: { let i = idx(i); quote!(x[#i]) },
+                    init: {
+                        let i = idx(i);
+                        quote!(x[#i])
+                    },
                     arg: "x",
                 },
             );
@@ -117,7 +132,10 @@ impl Inputs<'_> {
                 sym_of(ctx, self.model.dq[i]),
                 Input::Local {
                     name: format!("d{j}"),
-                    init: { let k = idx(k); quote!(x[#k]) },
+                    init: {
+                        let k = idx(k);
+                        quote!(x[#k])
+                    },
                     arg: "x",
                 },
             );
@@ -134,7 +152,10 @@ impl Inputs<'_> {
                     sym_of(ctx, self.sys.s_packed[k]),
                     Input::Local {
                         name: names::s(i, j, ns).to_lowercase(),
-                        init: { let k = idx(k); quote!(s[#k]) },
+                        init: {
+                            let k = idx(k);
+                            quote!(s[#k])
+                        },
                         arg: "s",
                     },
                 );
@@ -148,7 +169,10 @@ impl Inputs<'_> {
             map.insert(
                 sym_of(ctx, id),
                 Input::Inline {
-                    expr: { let i = idx(i); quote!(x_ref[#i]) },
+                    expr: {
+                        let i = idx(i);
+                        quote!(x_ref[#i])
+                    },
                     arg: "x_ref",
                 },
             );
@@ -157,7 +181,10 @@ impl Inputs<'_> {
             map.insert(
                 sym_of(ctx, id),
                 Input::Inline {
-                    expr: { let i = idx(i); quote!(u[#i]) },
+                    expr: {
+                        let i = idx(i);
+                        quote!(u[#i])
+                    },
                     arg: "u",
                 },
             );
@@ -324,16 +351,25 @@ pub fn generate(model: &mut Model) -> Module {
     let fn_tokens = fns.iter().map(|f| &f.tokens);
 
     // Params
-    let fields: Vec<Ident> = model.params.iter().map(|(n, _)| format_ident!("{}", n)).collect();
+    let fields: Vec<Ident> = model
+        .params
+        .iter()
+        .map(|(n, _)| format_ident!("{}", n))
+        .collect();
     let values = model.params.iter().map(|(_, v)| signed_lit(*v));
-    let field_docs = model.params.iter().map(|(n, v)| format!(" `{n}` (model default {v:?})."));
+    let field_docs = model
+        .params
+        .iter()
+        .map(|(n, v)| format!(" `{n}` (model default {v:?})."));
     let qw_ty = weight_type(&model.q_weight, quote!(STATE));
     let rw_ty = weight_type(&model.r_weight, quote!(DOF));
     let qw_val = weight_value(&model.q_weight);
     let rw_val = weight_value(&model.r_weight);
     let qw_doc = match model.q_weight {
         Weight::Diag(_) => " diag(Q), the state weight of eq. 13.",
-        Weight::Full(_) => " Q, the state weight of eq. 13 (symmetric; the upper triangle is read).",
+        Weight::Full(_) => {
+            " Q, the state weight of eq. 13 (symmetric; the upper triangle is read)."
+        }
     };
     let rw_doc = match model.r_weight {
         Weight::Diag(_) => " diag(R), the input weight of eq. 13 (entries > 0).",
@@ -341,7 +377,12 @@ pub fn generate(model: &mut Model) -> Module {
     };
 
     // pack / unpack
-    let pack_items = (0..ns).flat_map(|i| (i..ns).map(move |j| { let (i, j) = (idx(i), idx(j)); quote!(s[#i][#j]) }));
+    let pack_items = (0..ns).flat_map(|i| {
+        (i..ns).map(move |j| {
+            let (i, j) = (idx(i), idx(j));
+            quote!(s[#i][#j])
+        })
+    });
     let unpack_rows = (0..ns).map(|i| {
         let row = (0..ns).map(move |j| {
             let k = idx(packed_index(i, j, ns));

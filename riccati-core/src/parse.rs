@@ -42,7 +42,11 @@ impl Expr {
     /// The span of the expression's main token.
     pub fn span(&self) -> Span {
         match self {
-            Expr::Num(_, s) | Expr::Neg(_, s) | Expr::Bin(_, _, _, s) | Expr::Pow(_, _, s) | Expr::Call(_, _, s) => *s,
+            Expr::Num(_, s)
+            | Expr::Neg(_, s)
+            | Expr::Bin(_, _, _, s)
+            | Expr::Pow(_, _, s)
+            | Expr::Call(_, _, s) => *s,
             Expr::Ident(i) => i.span(),
         }
     }
@@ -161,10 +165,15 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
     // Leading doc comments: `# [doc = "..."]`.
     while i + 1 < tokens.len() {
         match (&tokens[i], &tokens[i + 1]) {
-            (TokenTree::Punct(p), TokenTree::Group(g)) if p.as_char() == '#' && g.delimiter() == Delimiter::Bracket => {
+            (TokenTree::Punct(p), TokenTree::Group(g))
+                if p.as_char() == '#' && g.delimiter() == Delimiter::Bracket =>
+            {
                 match parse_doc(g.stream()) {
                     Some(d) => docs.push(d),
-                    None => errs.push(Error::new(g.span(), "only doc comments (`/// ...`) are allowed here")),
+                    None => errs.push(Error::new(
+                        g.span(),
+                        "only doc comments (`/// ...`) are allowed here",
+                    )),
                 }
                 i += 2;
             }
@@ -175,7 +184,10 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
     let mut seen: Vec<(String, Ident, Vec<TokenTree>, Span)> = Vec::new();
     for (piece, end) in split_commas(rest, block_span) {
         if piece.is_empty() {
-            errs.push(Error::new(end, "expected a field `name: value` before this comma"));
+            errs.push(Error::new(
+                end,
+                "expected a field `name: value` before this comma",
+            ));
             continue;
         }
         let key = match &piece[0] {
@@ -189,24 +201,36 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
         if !FIELDS.contains(&name.as_str()) {
             errs.push(Error::new(
                 key.span(),
-                format!("unknown field `{name}`; expected one of {}", FIELDS.join(", ")),
+                format!(
+                    "unknown field `{name}`; expected one of {}",
+                    FIELDS.join(", ")
+                ),
             ));
             continue;
         }
         match piece.get(1) {
             Some(TokenTree::Punct(p)) if p.as_char() == ':' => {}
             Some(other) => {
-                errs.push(Error::new(other.span(), format!("expected `:` after `{name}`")));
+                errs.push(Error::new(
+                    other.span(),
+                    format!("expected `:` after `{name}`"),
+                ));
                 continue;
             }
             None => {
-                errs.push(Error::new(key.span(), format!("expected `:` and a value after `{name}`")));
+                errs.push(Error::new(
+                    key.span(),
+                    format!("expected `:` and a value after `{name}`"),
+                ));
                 continue;
             }
         }
         if let Some((_, first, ..)) = seen.iter().find(|(n, ..)| *n == name) {
             let _ = first;
-            errs.push(Error::new(key.span(), format!("field `{name}` is given twice")));
+            errs.push(Error::new(
+                key.span(),
+                format!("field `{name}` is given twice"),
+            ));
             continue;
         }
         let value = piece[2..].to_vec();
@@ -217,43 +241,74 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
         return Err(errs);
     }
     let take = |n: &str| seen.iter().find(|(k, ..)| k == n).cloned();
+    // Missing fields are reported at the arm's name when it has one.
+    let (what, missing_span) = match take("name").map(|(_, _, v, _)| v) {
+        Some(v) => match v.as_slice() {
+            [TokenTree::Ident(id)] => (format!("arm `{id}`"), id.span()),
+            _ => ("this arm".to_string(), block_span),
+        },
+        None => ("this arm".to_string(), block_span),
+    };
     let missing = |n: &str, errs: &mut Errors| {
-        errs.push(Error::new(block_span, format!("missing field `{n}`")));
+        errs.push(Error::new(
+            missing_span,
+            format!("{what} is missing the field {n}"),
+        ));
     };
 
     let name = match take("name") {
         Some((_, key, v, vspan)) => match v.as_slice() {
-            [TokenTree::Ident(id)] => Some(Field { key, value: id.clone() }),
+            [TokenTree::Ident(id)] => Some(Field {
+                key,
+                value: id.clone(),
+            }),
             [] => {
                 errs.push(Error::new(vspan, "expected the arm's name after `name:`"));
                 None
             }
             [_, second, ..] => {
-                errs.push(Error::new(second.span(), "the arm's name must be a single identifier"));
+                errs.push(Error::new(
+                    second.span(),
+                    "the arm's name must be a single identifier",
+                ));
                 None
             }
             [other] => {
-                errs.push(Error::new(other.span(), "the arm's name must be an identifier"));
+                errs.push(Error::new(
+                    other.span(),
+                    "the arm's name must be an identifier",
+                ));
                 None
             }
         },
         None => {
-            missing("name", &mut errs);
+            missing("`name`", &mut errs);
             None
         }
     };
     let joints = match take("joints") {
-        Some((_, key, v, vspan)) => match single_group(&v, Delimiter::Bracket, vspan, "a list of joint names `[q1, q2]`") {
+        Some((_, key, v, vspan)) => match single_group(
+            &v,
+            Delimiter::Bracket,
+            vspan,
+            "a list of joint names `[q1, q2]`",
+        ) {
             Ok((stream, span)) => {
                 let mut list = Vec::new();
                 for (piece, end) in split_commas(stream.into_iter().collect(), span) {
                     match piece.as_slice() {
                         [TokenTree::Ident(id)] => list.push(id.clone()),
                         [] => errs.push(Error::new(end, "expected a joint name before this comma")),
-                        [first, ..] => errs.push(Error::new(first.span(), "a joint must be a single identifier")),
+                        [first, ..] => errs.push(Error::new(
+                            first.span(),
+                            "a joint must be a single identifier",
+                        )),
                     }
                 }
-                Some(Field { key, value: (list, span) })
+                Some(Field {
+                    key,
+                    value: (list, span),
+                })
             }
             Err(e) => {
                 errs.push(e);
@@ -261,33 +316,40 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
             }
         },
         None => {
-            missing("joints", &mut errs);
+            missing("`joints`", &mut errs);
             None
         }
     };
     let params = match take("params") {
-        Some((_, key, v, vspan)) => match single_group(&v, Delimiter::Brace, vspan, "`{ name: value, .. }`") {
-            Ok((stream, span)) => {
-                let mut list = Vec::new();
-                for (piece, end) in split_commas(stream.into_iter().collect(), span) {
-                    match piece.as_slice() {
-                        [TokenTree::Ident(id), TokenTree::Punct(c), rest @ ..] if c.as_char() == ':' => {
-                            match parse_expr(rest, c.span()) {
-                                Ok(e) => list.push((id.clone(), e)),
-                                Err(e) => errs.push(e),
+        Some((_, key, v, vspan)) => {
+            match single_group(&v, Delimiter::Brace, vspan, "`{ name: value, .. }`") {
+                Ok((stream, span)) => {
+                    let mut list = Vec::new();
+                    for (piece, end) in split_commas(stream.into_iter().collect(), span) {
+                        match piece.as_slice() {
+                            [TokenTree::Ident(id), TokenTree::Punct(c), rest @ ..]
+                                if c.as_char() == ':' =>
+                            {
+                                match parse_expr(rest, c.span()) {
+                                    Ok(e) => list.push((id.clone(), e)),
+                                    Err(e) => errs.push(e),
+                                }
+                            }
+                            [] => errs
+                                .push(Error::new(end, "expected `name: value` before this comma")),
+                            [first, ..] => {
+                                errs.push(Error::new(first.span(), "expected `name: value`"))
                             }
                         }
-                        [] => errs.push(Error::new(end, "expected `name: value` before this comma")),
-                        [first, ..] => errs.push(Error::new(first.span(), "expected `name: value`")),
                     }
+                    Some(Field { key, value: list })
                 }
-                Some(Field { key, value: list })
+                Err(e) => {
+                    errs.push(e);
+                    None
+                }
             }
-            Err(e) => {
-                errs.push(e);
-                None
-            }
-        },
+        }
         None => None,
     };
     let value_field = |n: &str, required: bool, errs: &mut Errors| -> Option<Field<Value>> {
@@ -301,7 +363,7 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
             },
             None => {
                 if required {
-                    missing(n, errs);
+                    missing(&format!("`{n}`"), errs);
                 }
                 None
             }
@@ -328,7 +390,7 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
             "give either `gravity` or `potential`, not both",
         )),
         (None, None) if take("gravity").is_none() && take("potential").is_none() => {
-            errs.push(Error::new(block_span, "missing field `gravity` (or `potential`)"))
+            missing("`gravity` (or `potential`)", &mut errs)
         }
         _ => {}
     }
@@ -349,14 +411,19 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
             r_weight,
             span: block_span,
         }),
-        _ => Err(Errors::one(Error::new(block_span, "invalid arm definition"))),
+        _ => Err(Errors::one(Error::new(
+            block_span,
+            "invalid arm definition",
+        ))),
     }
 }
 
 fn parse_doc(stream: TokenStream) -> Option<String> {
     let toks: Vec<TokenTree> = stream.into_iter().collect();
     match toks.as_slice() {
-        [TokenTree::Ident(id), TokenTree::Punct(eq), TokenTree::Literal(lit)] if id == "doc" && eq.as_char() == '=' => {
+        [TokenTree::Ident(id), TokenTree::Punct(eq), TokenTree::Literal(lit)]
+            if id == "doc" && eq.as_char() == '=' =>
+        {
             let s = lit.to_string();
             let lit: syn::LitStr = syn::parse_str(&s).ok()?;
             Some(lit.value())
@@ -365,12 +432,20 @@ fn parse_doc(stream: TokenStream) -> Option<String> {
     }
 }
 
-fn single_group(v: &[TokenTree], delim: Delimiter, vspan: Span, what: &str) -> Result<(TokenStream, Span), Error> {
+fn single_group(
+    v: &[TokenTree],
+    delim: Delimiter,
+    vspan: Span,
+    what: &str,
+) -> Result<(TokenStream, Span), Error> {
     match v {
         [TokenTree::Group(g)] if g.delimiter() == delim => Ok((g.stream(), g.span())),
         [] => Err(Error::new(vspan, format!("expected {what}"))),
         [_, second, ..] if matches!(&v[0], TokenTree::Group(g) if g.delimiter() == delim) => {
-            Err(Error::new(second.span(), "unexpected token after the list; missing comma?"))
+            Err(Error::new(
+                second.span(),
+                "unexpected token after the list; missing comma?",
+            ))
         }
         [first, ..] => Err(Error::new(first.span(), format!("expected {what}"))),
     }
@@ -390,7 +465,10 @@ fn parse_value(v: &[TokenTree], vspan: Span) -> Result<Value, Error> {
             Ok(Value::List(items, g.span()))
         }
         [TokenTree::Group(g), second, ..] if g.delimiter() == Delimiter::Bracket => {
-            Err(Error::new(second.span(), "unexpected token after a list; missing comma?"))
+            Err(Error::new(
+                second.span(),
+                "unexpected token after a list; missing comma?",
+            ))
         }
         _ => parse_expr(v, vspan).map(Value::Expr),
     }
@@ -402,7 +480,11 @@ pub fn parse_expr(tokens: &[TokenTree], end: Span) -> Result<Expr, Error> {
     if tokens.is_empty() {
         return Err(Error::new(end, "empty expression"));
     }
-    let mut p = ExprParser { toks: tokens, pos: 0, end };
+    let mut p = ExprParser {
+        toks: tokens,
+        pos: 0,
+        end,
+    };
     let e = p.sum()?;
     if let Some(t) = p.peek() {
         return Err(Error::new(
@@ -495,17 +577,25 @@ impl ExprParser<'_> {
     }
 
     fn exponent(&mut self, caret: Span) -> Result<i32, Error> {
-        let tok = self.next().ok_or_else(|| self.missing_operand(caret, '^'))?;
+        let tok = self
+            .next()
+            .ok_or_else(|| self.missing_operand(caret, '^'))?;
         let (neg, lit_tok) = match &tok {
-            TokenTree::Punct(p) if p.as_char() == '-' => {
-                (true, self.next().ok_or_else(|| Error::new(p.span(), "expected an integer exponent after `-`"))?)
-            }
+            TokenTree::Punct(p) if p.as_char() == '-' => (
+                true,
+                self.next().ok_or_else(|| {
+                    Error::new(p.span(), "expected an integer exponent after `-`")
+                })?,
+            ),
             TokenTree::Group(g) if g.delimiter() == Delimiter::Parenthesis => {
                 let inner: Vec<TokenTree> = g.stream().into_iter().collect();
                 return match inner.as_slice() {
                     [TokenTree::Punct(p), lit] if p.as_char() == '-' => int_exponent(lit, true),
                     [lit] => int_exponent(lit, false),
-                    _ => Err(Error::new(g.span(), "the exponent must be an integer constant")),
+                    _ => Err(Error::new(
+                        g.span(),
+                        "the exponent must be an integer constant",
+                    )),
                 };
             }
             _ => (false, tok.clone()),
@@ -538,7 +628,10 @@ impl ExprParser<'_> {
                             let names: Vec<&str> = Func::ALL.iter().map(|f| f.name()).collect();
                             return Err(Error::new(
                                 id.span(),
-                                format!("unknown function `{name}`; expected one of {}", names.join(", ")),
+                                format!(
+                                    "unknown function `{name}`; expected one of {}",
+                                    names.join(", ")
+                                ),
                             ));
                         };
                         let inner: Vec<TokenTree> = g.stream().into_iter().collect();
@@ -552,7 +645,9 @@ impl ExprParser<'_> {
                 let inner: Vec<TokenTree> = g.stream().into_iter().collect();
                 parse_expr(&inner, g.span())
             }
-            TokenTree::Group(g) => Err(Error::new(g.span(), "expected an expression, found a list")),
+            TokenTree::Group(g) => {
+                Err(Error::new(g.span(), "expected an expression, found a list"))
+            }
             TokenTree::Punct(p) => Err(Error::new(
                 p.span(),
                 format!("expected an expression, found `{}`", p.as_char()),
@@ -563,7 +658,10 @@ impl ExprParser<'_> {
 
 fn int_exponent(tok: &TokenTree, neg: bool) -> Result<i32, Error> {
     let TokenTree::Literal(lit) = tok else {
-        return Err(Error::new(tok.span(), "the exponent must be an integer constant"));
+        return Err(Error::new(
+            tok.span(),
+            "the exponent must be an integer constant",
+        ));
     };
     let text = lit.to_string();
     if !text.chars().all(|c| c.is_ascii_digit()) {
@@ -576,7 +674,9 @@ fn int_exponent(tok: &TokenTree, neg: bool) -> Result<i32, Error> {
         Ok(k) if k <= MAX_EXPONENT => Ok(if neg { -k } else { k }),
         _ => Err(Error::new(
             lit.span(),
-            format!("the exponent `{text}` is absurd: its magnitude must be at most {MAX_EXPONENT}"),
+            format!(
+                "the exponent `{text}` is absurd: its magnitude must be at most {MAX_EXPONENT}"
+            ),
         )),
     }
 }

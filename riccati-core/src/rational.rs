@@ -153,7 +153,11 @@ impl Rational {
         if int_part.is_empty() && frac_part.is_empty() {
             return None;
         }
-        if !int_part.chars().chain(frac_part.chars()).all(|c| c.is_ascii_digit()) {
+        if !int_part
+            .chars()
+            .chain(frac_part.chars())
+            .all(|c| c.is_ascii_digit())
+        {
             return None;
         }
         let digits = format!("{int_part}{frac_part}");
@@ -161,7 +165,11 @@ impl Rational {
         if digits.len() > 30 {
             return None;
         }
-        let n: i128 = if digits.is_empty() { 0 } else { digits.parse().ok()? };
+        let n: i128 = if digits.is_empty() {
+            0
+        } else {
+            digits.parse().ok()?
+        };
         let scale = exp - i32::try_from(frac_part.len()).ok()?;
         if scale.unsigned_abs() > 30 {
             return None;
@@ -183,7 +191,8 @@ impl PartialOrd for Rational {
 
 impl Ord for Rational {
     fn cmp(&self, other: &Self) -> Ordering {
-        (i128::from(self.num) * i128::from(other.den)).cmp(&(i128::from(other.num) * i128::from(self.den)))
+        (i128::from(self.num) * i128::from(other.den))
+            .cmp(&(i128::from(other.num) * i128::from(self.den)))
     }
 }
 
@@ -203,7 +212,10 @@ mod tests {
 
     #[test]
     fn parses_decimals_exactly() {
-        assert_eq!(Rational::parse_decimal("0.10785"), Rational::new(10785, 100000));
+        assert_eq!(
+            Rational::parse_decimal("0.10785"),
+            Rational::new(10785, 100000)
+        );
         assert_eq!(Rational::parse_decimal("1e-3"), Rational::new(1, 1000));
         assert_eq!(Rational::parse_decimal("2.5E2"), Some(Rational::int(250)));
         assert_eq!(Rational::parse_decimal("9.81"), Rational::new(981, 100));

@@ -105,7 +105,11 @@ fn weight_symbols(ctx: &mut Ctx, w: &Weight, field: &str) -> Vec<Vec<Id>> {
         Weight::Full(m) => {
             let n = m.len();
             (0..n)
-                .map(|i| (0..n).map(|j| ctx.named(&names::w_full(field, i, j))).collect())
+                .map(|i| {
+                    (0..n)
+                        .map(|j| ctx.named(&names::w_full(field, i, j)))
+                        .collect()
+                })
                 .collect()
         }
     }
@@ -172,7 +176,11 @@ pub fn spd_inverse(ctx: &mut Ctx, m: &[Vec<Id>]) -> Vec<Vec<Id>> {
             }
             let s = ctx.add(&sub);
             let num = ctx.sub(m[i][j], s);
-            l[i][j] = if ctx.is_zero(num) { zero } else { ctx.div(num, d[j]) };
+            l[i][j] = if ctx.is_zero(num) {
+                zero
+            } else {
+                ctx.div(num, d[j])
+            };
         }
     }
     // X = L⁻¹ (unit lower triangular) by forward substitution.
@@ -271,7 +279,9 @@ impl System {
             }
         }
         // Rows of S restricted to the velocity columns, and N_vv times them.
-        let sv: Vec<Vec<Id>> = (0..ns).map(|i| (0..n).map(|k| s[i][n + k]).collect()).collect();
+        let sv: Vec<Vec<Id>> = (0..ns)
+            .map(|i| (0..n).map(|k| s[i][n + k]).collect())
+            .collect();
         let nsv: Vec<Vec<Id>> = sv.iter().map(|row| matvec(ctx, &nvv, row)).collect();
         let sa = matmul(ctx, &s, &a);
         let mut riccati = Vec::with_capacity(ns * (ns + 1) / 2);

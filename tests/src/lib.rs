@@ -1,1 +1,166 @@
-//! Cross-crate test helpers: the dense nalgebra reference implementation.
+//! Cross-crate test helpers: a plain dense nalgebra implementation of the
+//! paper's eqs. 6, 7, 21 and 33, fed by an oracle that evaluates the model's
+//! M, C, G with the engine's `f64` evaluator straight from the model text
+//! (not from generated code).
+
+use std::path::Path;
+
+use nalgebra::{DMatrix, DVector};
+use riccati_core::expr::{Evaluator, Id};
+use riccati_core::model::Model;
+
+/// Reads and validates the one model of an `arm-models/src` file.
+pub fn load_model(file: &str) -> Model {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../arm-models/src")
+        .join(file);
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut models =
+        riccati_core::models_from_file(&text).unwrap_or_else(|e| panic!("{}", e.render(file)));
+    assert_eq!(models.len(), 1, "{file} holds one model");
+    models.remove(0)
+}
+
+/// M, C, G of a model evaluated by the engine's evaluator.
+pub struct Oracle {
+    dof: usize,
+    n_params: usize,
+    eval: Evaluator,
+}
+
+impl Oracle {
+    /// Prepares the evaluation of a model's M, C, G.
+    pub fn new(model: &Model) -> Oracle {
+        let mut outs: Vec<Id> = model.mass.iter().flatten().copied().collect();
+        outs.extend(model.coriolis.iter().flatten());
+        outs.extend(&model.gravity);
+        Oracle {
+            dof: model.dof(),
+            n_params: model.params.len(),
+            eval: Evaluator::new(&model.ctx, &outs),
+        }
+    }
+
+    /// `(M, C, G)` at `x = [q, q̇]` with parameter values `params` (model order).
+    pub fn mcg(&self, params: &[f64], x: &[f64]) -> (DMatrix<f64>, DMatrix<f64>, DVector<f64>) {
+        let n = self.dof;
+        assert_eq!(params.len(), self.n_params);
+        let env: Vec<f64> = x.iter().chain(params).copied().collect();
+        let v = self.eval.eval(&env);
+        let m = DMatrix::from_row_slice(n, n, &v[..n * n]);
+        let c = DMatrix::from_row_slice(n, n, &v[n * n..2 * n * n]);
+        let g = DVector::from_column_slice(&v[2 * n * n..]);
+        (m, c, g)
+    }
+}
+
+/// The dense reference of every generated function, for one parameter set.
+pub struct Reference<'a> {
+    /// M, C, G source.
+    pub oracle: &'a Oracle,
+    /// Parameter values, model order.
+    pub params: Vec<f64>,
+    /// Q.
+    pub q: DMatrix<f64>,
+    /// R.
+    pub r: DMatrix<f64>,
+}
+
+fn inverse(m: &DMatrix<f64>) -> DMatrix<f64> {
+    m.clone()
+        .cholesky()
+        .expect("M is positive definite")
+        .inverse()
+}
+
+impl Reference<'_> {
+    /// A, B of eq. 7.
+    pub fn state_matrices(&self, x: &[f64]) -> (DMatrix<f64>, DMatrix<f64>) {
+        let n = self.oracle.dof;
+        let (m, c, _) = self.oracle.mcg(&self.params, x);
+        let minv = inverse(&m);
+        let mut a = DMatrix::zeros(2 * n, 2 * n);
+        a.view_mut((0, n), (n, n))
+            .copy_from(&DMatrix::identity(n, n));
+        a.view_mut((n, n), (n, n)).copy_from(&(-&minv * &c));
+        let mut b = DMatrix::zeros(2 * n, n);
+        b.view_mut((n, 0), (n, n)).copy_from(&minv);
+        (a, b)
+    }
+
+    /// ẋ of eq. 6.
+    pub fn dynamics(&self, x: &[f64], u: &[f64]) -> DVector<f64> {
+        let n = self.oracle.dof;
+        let (m, c, g) = self.oracle.mcg(&self.params, x);
+        let dq = DVector::from_column_slice(&x[n..]);
+        let rhs = DVector::from_column_slice(u) - &g - &c * &dq;
+        let ddq = m.cholesky().expect("M is positive definite").solve(&rhs);
+        DVector::from_iterator(2 * n, dq.iter().chain(ddq.iter()).copied())
+    }
+
+    /// Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S) of eq. 21, full.
+    pub fn riccati_rhs(&self, x: &[f64], s: &DMatrix<f64>) -> DMatrix<f64> {
+        let (a, b) = self.state_matrices(x);
+        let rinv = inverse(&self.r);
+        let f = &self.q - s * &b * &rinv * b.transpose() * s + s * &a + a.transpose() * s;
+        -f
+    }
+
+    /// u = G − R⁻¹ Bᵀ S (x − x_ref) of eq. 33.
+    pub fn control(&self, x: &[f64], x_ref: &[f64], s: &DMatrix<f64>) -> DVector<f64> {
+        let (_, b) = self.state_matrices(x);
+        let (_, _, g) = self.oracle.mcg(&self.params, x);
+        let e = DVector::from_column_slice(x) - DVector::from_column_slice(x_ref);
+        g - inverse(&self.r) * b.transpose() * s * e
+    }
+}
+
+/// S from its packed row-major upper triangle.
+pub fn unpack(packed: &[f64], n: usize) -> DMatrix<f64> {
+    let mut s = DMatrix::zeros(n, n);
+    let mut k = 0;
+    for i in 0..n {
+        for j in i..n {
+            s[(i, j)] = packed[k];
+            s[(j, i)] = packed[k];
+            k += 1;
+        }
+    }
+    s
+}
+
+/// The packed row-major upper triangle of a matrix.
+pub fn pack(s: &DMatrix<f64>) -> Vec<f64> {
+    let n = s.nrows();
+    (0..n)
+        .flat_map(|i| (i..n).map(move |j| s[(i, j)]))
+        .collect()
+}
+
+/// Normwise relative error ‖a − b‖∞ / ‖b‖∞ (b is the reference).
+pub fn rel_err(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let diff = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    let scale = b.iter().map(|y| y.abs()).fold(0.0, f64::max);
+    if diff == 0.0 {
+        0.0
+    } else {
+        diff / scale.max(f64::MIN_POSITIVE)
+    }
+}
+
+/// Flattens a row-major nested array.
+pub fn flat<const R: usize, const C: usize>(m: &[[f64; C]; R]) -> Vec<f64> {
+    m.iter().flatten().copied().collect()
+}
+
+/// Row-major entries of a dense matrix.
+pub fn flat_dense(m: &DMatrix<f64>) -> Vec<f64> {
+    (0..m.nrows())
+        .flat_map(|i| (0..m.ncols()).map(move |j| m[(i, j)]))
+        .collect()
+}

@@ -38,7 +38,10 @@ impl fmt::Display for TaskError {
         match self {
             TaskError::BadInput(s) | TaskError::Other(s) => f.write_str(s),
             TaskError::Stale(files) => {
-                writeln!(f, "generated code is stale; run `cargo xtask generate` and commit the result:")?;
+                writeln!(
+                    f,
+                    "generated code is stale; run `cargo xtask generate` and commit the result:"
+                )?;
                 for p in files {
                     writeln!(f, "  {}", p.display())?;
                 }
@@ -100,10 +103,16 @@ pub fn write_atomic(path: &Path, text: &str) -> Result<(), TaskError> {
 
 /// Generates every arm of one source file in memory. `label` is the path
 /// written in error messages and in the generated files' header.
-pub fn generate_source(source: &Path, label: &str, out_dir: &Path) -> Result<Vec<Generated>, TaskError> {
-    let text = fs::read_to_string(source).map_err(|e| TaskError::Other(format!("{}: {e}", source.display())))?;
+pub fn generate_source(
+    source: &Path,
+    label: &str,
+    out_dir: &Path,
+) -> Result<Vec<Generated>, TaskError> {
+    let text = fs::read_to_string(source)
+        .map_err(|e| TaskError::Other(format!("{}: {e}", source.display())))?;
     let start = Instant::now();
-    let modules = riccati_core::generate_from_file(&text).map_err(|e| TaskError::BadInput(e.render(label)))?;
+    let modules = riccati_core::generate_from_file(&text)
+        .map_err(|e| TaskError::BadInput(e.render(label)))?;
     let seconds = start.elapsed().as_secs_f64() / modules.len().max(1) as f64;
     Ok(modules
         .into_iter()
@@ -148,7 +157,9 @@ pub fn model_files(root: &Path) -> Result<Vec<PathBuf>, TaskError> {
     let mut files: Vec<PathBuf> = fs::read_dir(&dir)
         .map_err(|e| TaskError::Other(format!("{}: {e}", dir.display())))?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "rs") && p.file_name().is_some_and(|n| n != "lib.rs"))
+        .filter(|p| {
+            p.extension().is_some_and(|x| x == "rs") && p.file_name().is_some_and(|n| n != "lib.rs")
+        })
         .collect();
     files.sort();
     Ok(files)
@@ -162,7 +173,11 @@ pub fn generate_workspace(check: bool) -> Result<Vec<Generated>, TaskError> {
     let mut all = Vec::new();
     let mut bad = Vec::new();
     for file in model_files(&root)? {
-        let label = file.strip_prefix(&root).unwrap_or(&file).display().to_string();
+        let label = file
+            .strip_prefix(&root)
+            .unwrap_or(&file)
+            .display()
+            .to_string();
         match generate_source(&file, &label, &out_dir) {
             Ok(g) => all.extend(g),
             Err(TaskError::BadInput(s)) => bad.push(s),
@@ -189,7 +204,11 @@ pub fn generate_workspace(check: bool) -> Result<Vec<Generated>, TaskError> {
 }
 
 /// `cargo xtask generate --model FILE --out DIR [--check]`.
-pub fn generate_model_file(model: &Path, out: &Path, check: bool) -> Result<Vec<Generated>, TaskError> {
+pub fn generate_model_file(
+    model: &Path,
+    out: &Path,
+    check: bool,
+) -> Result<Vec<Generated>, TaskError> {
     let label = model.display().to_string();
     let all = generate_source(model, &label, out)?;
     commit(&all, check)?;

@@ -28,13 +28,21 @@ fn run(args: &[String]) -> Result<(), TaskError> {
                     "--check" => check = true,
                     "--model" => model = it.next().map(PathBuf::from),
                     "--out" => out = it.next().map(PathBuf::from),
-                    other => return Err(TaskError::Other(format!("unknown argument `{other}`\n{USAGE}"))),
+                    other => {
+                        return Err(TaskError::Other(format!(
+                            "unknown argument `{other}`\n{USAGE}"
+                        )))
+                    }
                 }
             }
             let generated = match (model, out) {
                 (None, None) => generate_workspace(check)?,
                 (Some(m), Some(o)) => generate_model_file(&m, &o, check)?,
-                _ => return Err(TaskError::Other(format!("--model and --out go together\n{USAGE}"))),
+                _ => {
+                    return Err(TaskError::Other(format!(
+                        "--model and --out go together\n{USAGE}"
+                    )))
+                }
             };
             for g in &generated {
                 print!("{}", g.summary());

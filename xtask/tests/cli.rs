@@ -1,0 +1,207 @@
+//! `cargo xtask generate --model FILE --out DIR` on bad input: exit code 2,
+//! one `file:line:col: message` line at the same line, column and message as
+//! the compiler reports for the macro route (the committed trybuild `.stderr`
+//! files of derive-riccati/tests/ui), and nothing written. On good input:
+//! one file per arm block, byte-identical on a second run, `--check` clean.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn xtask() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_xtask"))
+}
+
+fn ui_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../derive-riccati/tests/ui")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("xtask-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// `(message, line, col)` of the first error in a trybuild `.stderr` file.
+fn compiler_error(stderr: &str) -> (String, usize, usize) {
+    let msg = stderr
+        .lines()
+        .next()
+        .unwrap()
+        .strip_prefix("error: ")
+        .unwrap()
+        .to_string();
+    let loc = stderr
+        .lines()
+        .find_map(|l| l.trim_start().strip_prefix("--> "))
+        .unwrap();
+    let mut parts = loc.rsplitn(3, ':');
+    let col = parts.next().unwrap().parse().unwrap();
+    let line = parts.next().unwrap().parse().unwrap();
+    (msg, line, col)
+}
+
+#[test]
+fn bad_input_points_where_the_compiler_points_and_writes_nothing() {
+    let mut cases: Vec<PathBuf> = std::fs::read_dir(ui_dir())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "rs"))
+        .collect();
+    cases.sort();
+    assert!(
+        cases.len() >= 20,
+        "expected the ui fixtures, found {}",
+        cases.len()
+    );
+    for case in cases {
+        let stderr_file = case.with_extension("stderr");
+        let expected = std::fs::read_to_string(&stderr_file).unwrap();
+        let (msg, line, col) = compiler_error(&expected);
+        let out_dir = scratch(case.file_stem().unwrap().to_str().unwrap());
+        let out = xtask()
+            .args(["generate", "--model"])
+            .arg(&case)
+            .arg("--out")
+            .arg(&out_dir)
+            .output()
+            .unwrap();
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert_eq!(out.status.code(), Some(2), "{}: {err}", case.display());
+        let first = err.lines().next().unwrap_or_default();
+        let loc = format!("{}:{line}:{col}: ", case.display());
+        assert!(
+            first.starts_with(&loc),
+            "{}:\n  xtask:    {first}\n  compiler: {loc}{msg}",
+            case.display()
+        );
+        let name = case.file_stem().unwrap().to_str().unwrap();
+        if name == "unbalanced_parenthesis" {
+            // rustc's lexer, not the macro, reports this one; same place.
+            assert!(
+                first.contains("mismatched closing delimiter: `]`"),
+                "{first}"
+            );
+        } else {
+            assert_eq!(first, format!("{loc}{msg}"), "{}", case.display());
+            assert_eq!(
+                err.lines().count(),
+                1,
+                "exactly one error for {}: {err}",
+                case.display()
+            );
+        }
+        assert!(
+            !out_dir.exists(),
+            "{}: something was written",
+            case.display()
+        );
+    }
+}
+
+#[test]
+fn one_bad_block_blocks_every_file() {
+    let dir = scratch("mixed");
+    std::fs::create_dir_all(&dir).unwrap();
+    let good = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../arm-models/src/cylindrical.rs"),
+    )
+    .unwrap();
+    let bad = std::fs::read_to_string(ui_dir().join("unknown_function.rs")).unwrap();
+    let model = dir.join("two.rs");
+    std::fs::write(
+        &model,
+        format!("{good}\n{}", bad.replace("fn main() {}", "")),
+    )
+    .unwrap();
+    let out_dir = dir.join("out");
+    let out = xtask()
+        .args(["generate", "--model"])
+        .arg(&model)
+        .arg("--out")
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown function `cosh`"));
+    assert!(!out_dir.exists());
+}
+
+#[test]
+fn generates_each_block_deterministically_and_check_detects_staleness() {
+    let dir = scratch("good");
+    std::fs::create_dir_all(&dir).unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let two = format!(
+        "{}\n{}",
+        std::fs::read_to_string(root.join("arm-models/src/cylindrical.rs")).unwrap(),
+        std::fs::read_to_string(root.join("arm-models/src/planar2.rs")).unwrap()
+    );
+    let model = dir.join("arms.rs");
+    std::fs::write(&model, two).unwrap();
+    let out_dir = dir.join("out");
+    let run = |extra: &[&str]| {
+        xtask()
+            .args(["generate", "--model"])
+            .arg(&model)
+            .arg("--out")
+            .arg(&out_dir)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let first = run(&[]);
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    let stdout = String::from_utf8(first.stdout).unwrap();
+    assert!(
+        stdout.contains("cylindrical: 21 Riccati entries"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("planar2: 10 Riccati entries"), "{stdout}");
+    assert!(stdout.contains("riccati_rhs"), "{stdout}");
+    let a = std::fs::read(out_dir.join("cylindrical.rs")).unwrap();
+    let text = String::from_utf8(a.clone()).unwrap();
+    assert!(text.lines().next().unwrap().contains("@generated"));
+    assert!(text
+        .lines()
+        .next()
+        .unwrap()
+        .contains("cargo xtask generate"));
+    assert!(text.lines().next().unwrap().contains("arms.rs"));
+    assert!(run(&["--check"]).status.success());
+    let second = run(&[]);
+    assert!(second.status.success());
+    assert_eq!(
+        std::fs::read(out_dir.join("cylindrical.rs")).unwrap(),
+        a,
+        "same input, byte-identical output"
+    );
+    // A stale file makes --check fail, name the file, and leaves it alone.
+    std::fs::write(out_dir.join("planar2.rs"), "stale").unwrap();
+    let check = run(&["--check"]);
+    assert_eq!(check.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&check.stderr).contains("planar2.rs"));
+    assert_eq!(
+        std::fs::read_to_string(out_dir.join("planar2.rs")).unwrap(),
+        "stale"
+    );
+}
+
+#[test]
+fn usage_errors_are_reported() {
+    let out = xtask()
+        .args(["generate", "--model", "x.rs"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--model and --out go together"));
+    let out = xtask()
+        .args(["generate", "--model", "/nonexistent.rs", "--out", "/tmp/x"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent.rs"));
+}
