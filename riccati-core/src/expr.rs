@@ -389,6 +389,9 @@ impl Ctx {
         };
         if coef.is_one() {
             base
+        } else if matches!(self.node(base), Node::Add(..)) {
+            // A number times a sum distributes (terms of an Add are never Adds).
+            self.scale(base, coef)
         } else {
             self.intern(Node::Add(
                 Rational::ZERO,
