@@ -6,19 +6,24 @@
 //! but `core`/`std`, so it can also be copied into any crate.
 //!
 //! ```
-//! use generated::cylindrical::{control, pack, riccati_rhs, Params, RICCATI, STATE};
+//! use generated::cylindrical::{control, dynamics, pack, riccati_rhs, Params, STATE};
 //!
 //! let p = Params::default();
-//! let x = [0.5, 2.25, 0.75, 0.0, 0.0, 0.0];
-//! let x_ref = [0.0, 2.0, 1.0, 1.0, 0.0, 1.0];
+//! let mut x = [0.5, 2.25, 0.75, 0.0, 0.0, 0.0];
 //! let mut s_full = [[0.0; STATE]; STATE];
-//! for i in 0..STATE {
-//!     s_full[i][i] = 1.0;
+//! for i in 0..STATE { s_full[i][i] = 1.0; }
+//! let mut s = pack(&s_full);
+//! let dt = 1e-5;
+//! for k in 0..10 {
+//!     let t = k as f64 * dt;
+//!     let x_ref = [t.sin(), 1.0 + t.cos(), 1.0 + t.sin(), t.cos(), -t.sin(), t.cos()];
+//!     let u = control(&p, &x, &x_ref, &s);     // eq. 33
+//!     let s_dot = riccati_rhs(&p, &x, &s);     // eq. 21
+//!     let x_dot = dynamics(&p, &x, &u);        // eq. 6
+//!     for i in 0..s.len() { s[i] += dt * s_dot[i]; }   // use a real (stiff) ODE solver here
+//!     for i in 0..STATE { x[i] += dt * x_dot[i]; }
 //! }
-//! let s: [f64; RICCATI] = pack(&s_full);
-//! let s_dot = riccati_rhs(&p, &x, &s); // integrate this alongside the plant
-//! let u = control(&p, &x, &x_ref, &s); // joint torques/forces
-//! assert!(s_dot.iter().chain(&u).all(|v| v.is_finite()));
+//! assert!(x.iter().chain(&s).all(|v| v.is_finite()));
 //! ```
 
 #[rustfmt::skip]

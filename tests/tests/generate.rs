@@ -134,3 +134,23 @@ fn mdot_minus_2c_is_skew_symmetric() {
         }
     }
 }
+
+#[test]
+fn readme_example_is_the_generated_crate_doctest() {
+    let root = xtask::workspace_root();
+    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let at = readme.find("From your own code").unwrap();
+    let block = &readme[at..];
+    let block = &block[block.find("```rust\n").unwrap() + 8..];
+    let block = &block[..block.find("```\n").unwrap()];
+    let lib = std::fs::read_to_string(root.join("generated/src/lib.rs")).unwrap();
+    let doc: String = lib
+        .lines()
+        .filter_map(|l| l.strip_prefix("//!"))
+        .map(|l| format!("{}\n", l.strip_prefix(' ').unwrap_or(l)))
+        .collect();
+    assert!(
+        doc.contains(block),
+        "README example and generated/src/lib.rs doctest differ"
+    );
+}

@@ -214,3 +214,32 @@ pub fn generate_model_file(
     commit(&all, check)?;
     Ok(all)
 }
+
+/// `cargo xtask test`: the whole test suite (the README's test command).
+/// Runs `cargo test --workspace`; later stages (CasADi verification) are
+/// added here so CI and users run exactly one command.
+pub fn run_tests() -> Result<(), TaskError> {
+    let root = workspace_root();
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let status = std::process::Command::new(&cargo)
+        .args(["test", "--workspace", "--all-targets"])
+        .current_dir(&root)
+        .status()
+        .map_err(|e| TaskError::Other(format!("running `{cargo} test`: {e}")))?;
+    if !status.success() {
+        return Err(TaskError::Other(
+            "`cargo test --workspace --all-targets` failed".into(),
+        ));
+    }
+    let status = std::process::Command::new(&cargo)
+        .args(["test", "--workspace", "--doc"])
+        .current_dir(&root)
+        .status()
+        .map_err(|e| TaskError::Other(format!("running `{cargo} test --doc`: {e}")))?;
+    if !status.success() {
+        return Err(TaskError::Other(
+            "`cargo test --workspace --doc` failed".into(),
+        ));
+    }
+    Ok(())
+}

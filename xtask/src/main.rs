@@ -7,6 +7,7 @@ use xtask::{generate_model_file, generate_workspace, TaskError};
 
 const USAGE: &str = "\
 usage:
+  cargo xtask test                                      run every test (what CI runs)
   cargo xtask generate [--check]                        regenerate generated/src from arm-models/src
   cargo xtask generate --model FILE --out DIR [--check]  generate DIR/<name>.rs for each arm! block in FILE
 
@@ -52,6 +53,7 @@ fn run(args: &[String]) -> Result<(), TaskError> {
             }
             Ok(())
         }
+        "test" => xtask::run_tests(),
         "help" | "--help" | "-h" => {
             println!("{USAGE}");
             Ok(())
