@@ -229,6 +229,384 @@ pub fn control(
         t5 - (t12 / t6 - t4 * t11 / (t3 * t6)) / p.r_weight[1],
     ]
 }
+/// ∂Ṡ/∂s of `riccati_rhs`, row k = packed Ṡ entry, column l = packed S entry.
+///
+/// A packed off-diagonal entry s_l stands for both S_ij and S_ji, so column l is the
+/// derivative with respect to the packed variable (both occurrences): the Jacobian of the
+/// map s ↦ Ṡ that an implicit ODE solver integrates. Structural zeros are literal `0.0`.
+pub fn riccati_jacobian_s(
+    p: &Params,
+    x: &[f64; STATE],
+    s: &[f64; RICCATI],
+) -> [[f64; RICCATI]; RICCATI] {
+    let q2 = x[1];
+    let dq1 = x[2];
+    let dq2 = x[3];
+    let s13 = s[2];
+    let s14 = s[3];
+    let s23 = s[5];
+    let s24 = s[6];
+    let s33 = s[7];
+    let s34 = s[8];
+    let s44 = s[9];
+    let t0 = p.m2 * p.l2 * p.l2;
+    let t1 = p.m2 * p.l1 * p.l2 * q2.cos();
+    let t2 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t1;
+    let t3 = t0 + t1;
+    let t4 = q2.sin();
+    let t5 = -dq2 * p.m2 * p.l1 * p.l2 * t4 - dq1 * p.m2 * p.l1 * p.l2 * t4;
+    let t6 = t0 - t3 * t3 / t2;
+    let t7 = 1.0 / t2 + t3 * t3 / (t2 * t2 * t6);
+    let t8 = dq2 * p.m2 * p.l1 * p.l2 * t4 * t7
+        + dq1 * p.m2 * p.l1 * p.l2 * t3 * t4 / (t2 * t6);
+    let t9 = -t5 * t7;
+    let t10 = -dq2 * p.m2 * p.l1 * p.l2 * t3 * t4 / (t2 * t6)
+        - dq1 * p.m2 * p.l1 * p.l2 * t4 / t6;
+    let t11 = t3 * t5 / (t2 * t6);
+    let t12 = t7 * t7 / p.r_weight[0] + t3 * t3 / (t2 * t2 * p.r_weight[1] * t6 * t6);
+    let t13 = -t3 * t7 / (t2 * p.r_weight[0] * t6) - t3 / (t2 * p.r_weight[1] * t6 * t6);
+    let t14 = t3 * t3 / (t2 * t2 * p.r_weight[0] * t6 * t6)
+        + 1.0 / (p.r_weight[1] * t6 * t6);
+    let t15 = s13 * t12;
+    let t16 = s14 * t13;
+    let t17 = t15 + t16;
+    let t18 = s13 * t13;
+    let t19 = s14 * t14;
+    let t20 = t18 + t19;
+    let t21 = s23 * t12;
+    let t22 = s24 * t13;
+    let t23 = t21 + t22;
+    let t24 = s23 * t13;
+    let t25 = s24 * t14;
+    let t26 = t24 + t25;
+    let t27 = s33 * t12;
+    let t28 = s34 * t13;
+    let t29 = s33 * t13;
+    let t30 = s34 * t14;
+    let t31 = s34 * t12;
+    let t32 = s44 * t13;
+    let t33 = s44 * t14;
+    let t34 = t27 - t8 + t28;
+    let t35 = t29 - t10 + t30;
+    let t36 = t31 - t9 + t32;
+    let t37 = t28 - t11 + t33;
+    [
+        [
+            0.0,
+            0.0,
+            2.0 * t15 + 2.0 * t16,
+            2.0 * t18 + 2.0 * t19,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ],
+        [0.0, 0.0, t23, t26, 0.0, t17, t20, 0.0, 0.0, 0.0],
+        [-1.0, 0.0, t34, t35, 0.0, 0.0, 0.0, t17, t20, 0.0],
+        [0.0, -1.0, t36, t37, 0.0, 0.0, 0.0, 0.0, t17, t20],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            2.0 * t21 + 2.0 * t22,
+            2.0 * t24 + 2.0 * t25,
+            0.0,
+            0.0,
+            0.0,
+        ],
+        [0.0, -1.0, 0.0, 0.0, 0.0, t34, t35, t23, t26, 0.0],
+        [0.0, 0.0, 0.0, 0.0, -1.0, t36, t37, 0.0, t23, t26],
+        [
+            0.0,
+            0.0,
+            -2.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            2.0 * t27 - 2.0 * t8 + 2.0 * t28,
+            2.0 * t29 - 2.0 * t10 + 2.0 * t30,
+            0.0,
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            -1.0,
+            0.0,
+            -1.0,
+            0.0,
+            t36,
+            t27 - t8 - t11 + 2.0 * t28 + t33,
+            t35,
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            -2.0,
+            0.0,
+            2.0 * t31 - 2.0 * t9 + 2.0 * t32,
+            2.0 * t28 - 2.0 * t11 + 2.0 * t33,
+        ],
+    ]
+}
+/// ∂Ṡ/∂x of `riccati_rhs` (eq. 21), row k = packed Ṡ entry, column j = state x_j.
+pub fn riccati_jacobian_x(
+    p: &Params,
+    x: &[f64; STATE],
+    s: &[f64; RICCATI],
+) -> [[f64; STATE]; RICCATI] {
+    let q2 = x[1];
+    let dq1 = x[2];
+    let dq2 = x[3];
+    let s13 = s[2];
+    let s14 = s[3];
+    let s23 = s[5];
+    let s24 = s[6];
+    let s33 = s[7];
+    let s34 = s[8];
+    let s44 = s[9];
+    let t0 = p.m2 * p.l2 * p.l2;
+    let t1 = q2.cos();
+    let t2 = p.m2 * p.l1 * p.l2 * t1;
+    let t3 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t2;
+    let t4 = t0 + t2;
+    let t5 = q2.sin();
+    let t6 = -dq2 * p.m2 * p.l1 * p.l2 * t5 - dq1 * p.m2 * p.l1 * p.l2 * t5;
+    let t7 = t0 - t4 * t4 / t3;
+    let t8 = 1.0 / t3 + t4 * t4 / (t3 * t3 * t7);
+    let t9 = 2.0 * p.m2 * p.l1 * p.l2 * t4 * t5 / t3
+        - 2.0 * p.m2 * p.l1 * p.l2 * t4 * t4 * t5 / (t3 * t3);
+    let t10 = 2.0 * p.m2 * p.l1 * p.l2 * t5 / (t3 * t3)
+        + 4.0 * p.m2 * p.l1 * p.l2 * t4 * t4 * t5 / (t3 * t3 * t3 * t7)
+        - 2.0 * p.m2 * p.l1 * p.l2 * t4 * t5 / (t3 * t3 * t7)
+        - t4 * t4 * t9 / (t3 * t3 * t7 * t7);
+    let t11 = p.m2 * p.l1 * p.l2 * t4 * t5 / (t3 * t3 * p.r_weight[1] * t7 * t7);
+    let t12 = 2.0 * t8 * t10 / p.r_weight[0]
+        + 4.0 * p.m2 * p.l1 * p.l2 * t4 * t4 * t5
+            / (t3 * t3 * t3 * p.r_weight[1] * t7 * t7) - 2.0 * t11
+        - 2.0 * t4 * t4 * t9 / (t3 * t3 * p.r_weight[1] * t7 * t7 * t7);
+    let t13 = p.m2 * p.l1 * p.l2 * t5 * t8 / (t3 * p.r_weight[0] * t7) - 2.0 * t11
+        - 2.0 * p.m2 * p.l1 * p.l2 * t4 * t5 * t8 / (t3 * t3 * p.r_weight[0] * t7)
+        + t4 * t8 * t9 / (t3 * p.r_weight[0] * t7 * t7)
+        - t4 * t10 / (t3 * p.r_weight[0] * t7)
+        + p.m2 * p.l1 * p.l2 * t5 / (t3 * p.r_weight[1] * t7 * t7)
+        + 2.0 * t4 * t9 / (t3 * p.r_weight[1] * t7 * t7 * t7);
+    let t14 = 4.0 * p.m2 * p.l1 * p.l2 * t4 * t4 * t5
+        / (t3 * t3 * t3 * p.r_weight[0] * t7 * t7)
+        - 2.0 * p.m2 * p.l1 * p.l2 * t4 * t5 / (t3 * t3 * p.r_weight[0] * t7 * t7)
+        - 2.0 * t4 * t4 * t9 / (t3 * t3 * p.r_weight[0] * t7 * t7 * t7)
+        - 2.0 * t9 / (p.r_weight[1] * t7 * t7 * t7);
+    let t15 = s23 * t12 + s24 * t13;
+    let t16 = s23 * t13 + s24 * t14;
+    let t17 = dq2 * p.m2 * p.l1 * p.l2 * t1 * t8 + dq2 * p.m2 * p.l1 * p.l2 * t5 * t10
+        + 2.0 * dq1 * p.m2 * p.m2 * p.l1 * p.l1 * p.l2 * p.l2 * t4 * t5 * t5
+            / (t3 * t3 * t7)
+        - dq1 * p.m2 * p.m2 * p.l1 * p.l1 * p.l2 * p.l2 * t5 * t5 / (t3 * t7)
+        + dq1 * p.m2 * p.l1 * p.l2 * t1 * t4 / (t3 * t7)
+        - dq1 * p.m2 * p.l1 * p.l2 * t4 * t5 * t9 / (t3 * t7 * t7);
+    let t18 = dq2 * p.m2 * p.m2 * p.l1 * p.l1 * p.l2 * p.l2 * t5 * t5 / (t3 * t7)
+        - 2.0 * dq2 * p.m2 * p.m2 * p.l1 * p.l1 * p.l2 * p.l2 * t4 * t5 * t5
+            / (t3 * t3 * t7) - dq2 * p.m2 * p.l1 * p.l2 * t1 * t4 / (t3 * t7)
+        + dq2 * p.m2 * p.l1 * p.l2 * t4 * t5 * t9 / (t3 * t7 * t7)
+        - dq1 * p.m2 * p.l1 * p.l2 * t1 / t7
+        + dq1 * p.m2 * p.l1 * p.l2 * t5 * t9 / (t7 * t7);
+    let t19 = s34 * t13;
+    let t20 = s33 * t12 + t19;
+    let t21 = s33 * t13 + s34 * t14;
+    let t22 = p.m2 * p.l1 * p.l2 * t4 * t5 / (t3 * t7);
+    let t23 = t22;
+    let t24 = -p.m2 * p.l1 * p.l2 * t5 / t7;
+    let t25 = p.m2 * p.l1 * p.l2 * t5 * t8;
+    let t26 = -t22;
+    let t27 = -s13 * t25 - s14 * t26;
+    let t28 = -dq2 * p.m2 * p.l1 * p.l2 * t1 - dq1 * p.m2 * p.l1 * p.l2 * t1;
+    let t29 = -t8 * t28 - t6 * t10;
+    let t30 = 2.0 * p.m2 * p.l1 * p.l2 * t4 * t5 * t6 / (t3 * t3 * t7)
+        - p.m2 * p.l1 * p.l2 * t5 * t6 / (t3 * t7) + t4 * t28 / (t3 * t7)
+        - t4 * t6 * t9 / (t3 * t7 * t7);
+    let t31 = s34 * t12 + s44 * t13;
+    let t32 = t19 + s44 * t14;
+    let t33 = -s23 * t25 - s24 * t26;
+    let t34 = s33 * t25;
+    let t35 = s34 * t26;
+    let t36 = s34 * t25;
+    let t37 = s44 * t26;
+    let t38 = -2.0 * t36 - 2.0 * t37;
+    [
+        [0.0, s13 * (s13 * t12 + s14 * t13) + s14 * (s13 * t13 + s14 * t14), 0.0, 0.0],
+        [0.0, s13 * t15 + s14 * t16, 0.0, 0.0],
+        [
+            0.0,
+            s13 * t20 - s13 * t17 - s14 * t18 + s14 * t21,
+            -s13 * t23 - s14 * t24,
+            t27,
+        ],
+        [0.0, s13 * t31 - s13 * t29 - s14 * t30 + s14 * t32, t27, t27],
+        [0.0, s23 * t15 + s24 * t16, 0.0, 0.0],
+        [
+            0.0,
+            s23 * t20 - s23 * t17 - s24 * t18 + s24 * t21,
+            -s23 * t23 - s24 * t24,
+            t33,
+        ],
+        [0.0, s23 * t31 - s23 * t29 - s24 * t30 + s24 * t32, t33, t33],
+        [
+            0.0,
+            s33 * t20 - 2.0 * s33 * t17 - 2.0 * s34 * t18 + s34 * t21,
+            -2.0 * s33 * t23 - 2.0 * s34 * t24,
+            -2.0 * t34 - 2.0 * t35,
+        ],
+        [
+            0.0,
+            s33 * t31 - s33 * t29 - s34 * t30 - s34 * t17 - s44 * t18 + s34 * t32,
+            -t34 - t35 - s34 * t23 - s44 * t24,
+            -t34 - t35 - t36 - t37,
+        ],
+        [0.0, s34 * t31 - 2.0 * s34 * t29 - 2.0 * s44 * t30 + s44 * t32, t38, t38],
+    ]
+}
+/// (∂ẋ/∂x, ∂ẋ/∂u) of `dynamics` (eq. 6).
+pub fn dynamics_jacobian(
+    p: &Params,
+    x: &[f64; STATE],
+    u: &[f64; DOF],
+) -> ([[f64; STATE]; STATE], [[f64; DOF]; STATE]) {
+    let q1 = x[0];
+    let q2 = x[1];
+    let dq1 = x[2];
+    let dq2 = x[3];
+    let t0 = p.m1 + p.m2;
+    let t1 = p.m2 * p.l2 * p.l2;
+    let t2 = q2.cos();
+    let t3 = p.m2 * p.l1 * p.l2 * t2;
+    let t4 = p.l1 * p.l1 * t0 + t1 + 2.0 * t3;
+    let t5 = t1 + t3;
+    let t6 = q1 + q2;
+    let t7 = t6.sin();
+    let t8 = p.m2 * p.l2 * p.g * t7;
+    let t9 = p.l1 * p.g * t0 * q1.sin() + t8;
+    let t10 = q2.sin();
+    let t11 = dq2 * p.m2 * p.l1 * p.l2 * t10;
+    let t12 = dq1 * p.m2 * p.l1 * p.l2 * t10;
+    let t13 = p.m2 * p.l2 * p.g * t6.cos();
+    let t14 = t1 - t5 * t5 / t4;
+    let t15 = 1.0 / t4 + t5 * t5 / (t4 * t4 * t14);
+    let t16 = -t5 / (t4 * t14);
+    let t17 = u[0] - p.l1 * p.g * t0 * q1.cos() - t13
+        + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t10 - dq2 * (-t11 - t12);
+    let t18 = u[1] - t13 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t10;
+    let t19 = 2.0 * p.m2 * p.l1 * p.l2 * t5 * t10 / t4
+        - 2.0 * p.m2 * p.l1 * p.l2 * t5 * t5 * t10 / (t4 * t4);
+    let t20 = t8 + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t2
+        - dq2 * (-dq2 * p.m2 * p.l1 * p.l2 * t2 - dq1 * p.m2 * p.l1 * p.l2 * t2);
+    let t21 = t8 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t2;
+    let t22 = 2.0 * t11 + 2.0 * t12;
+    (
+        [
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+            [
+                t9 * t15 - p.m2 * p.l2 * p.g * t5 * t7 / (t4 * t14),
+                t17
+                    * (2.0 * p.m2 * p.l1 * p.l2 * t10 / (t4 * t4)
+                        + 4.0 * p.m2 * p.l1 * p.l2 * t5 * t5 * t10 / (t4 * t4 * t4 * t14)
+                        - 2.0 * p.m2 * p.l1 * p.l2 * t5 * t10 / (t4 * t4 * t14)
+                        - t5 * t5 * t19 / (t4 * t4 * t14 * t14)) + t15 * t20
+                    - 2.0 * p.m2 * p.l1 * p.l2 * t5 * t10 * t18 / (t4 * t4 * t14)
+                    + p.m2 * p.l1 * p.l2 * t10 * t18 / (t4 * t14)
+                    + t5 * t18 * t19 / (t4 * t14 * t14) - t5 * t21 / (t4 * t14),
+                2.0 * dq2 * p.m2 * p.l1 * p.l2 * t10 * t15
+                    + 2.0 * dq1 * p.m2 * p.l1 * p.l2 * t5 * t10 / (t4 * t14),
+                t15 * t22,
+            ],
+            [
+                p.m2 * p.l2 * p.g * t7 / t14 - t5 * t9 / (t4 * t14),
+                p.m2 * p.l1 * p.l2 * t10 * t17 / (t4 * t14)
+                    - 2.0 * p.m2 * p.l1 * p.l2 * t5 * t10 * t17 / (t4 * t4 * t14)
+                    + t5 * t17 * t19 / (t4 * t14 * t14) - t5 * t20 / (t4 * t14)
+                    - t18 * t19 / (t14 * t14) + t21 / t14,
+                -2.0 * dq2 * p.m2 * p.l1 * p.l2 * t5 * t10 / (t4 * t14)
+                    - 2.0 * dq1 * p.m2 * p.l1 * p.l2 * t10 / t14,
+                -t5 * t22 / (t4 * t14),
+            ],
+        ],
+        [[0.0, 0.0], [0.0, 0.0], [t15, t16], [t16, 1.0 / t14]],
+    )
+}
+/// ∂u/∂x of `control` (eq. 33), with x_ref and S held fixed.
+pub fn control_jacobian(
+    p: &Params,
+    x: &[f64; STATE],
+    x_ref: &[f64; STATE],
+    s: &[f64; RICCATI],
+) -> [[f64; STATE]; DOF] {
+    let q1 = x[0];
+    let q2 = x[1];
+    let dq1 = x[2];
+    let dq2 = x[3];
+    let s13 = s[2];
+    let s14 = s[3];
+    let s23 = s[5];
+    let s24 = s[6];
+    let s33 = s[7];
+    let s34 = s[8];
+    let s44 = s[9];
+    let t0 = p.m1 + p.m2;
+    let t1 = p.m2 * p.l2 * p.l2;
+    let t2 = p.m2 * p.l1 * p.l2 * q2.cos();
+    let t3 = p.l1 * p.l1 * t0 + t1 + 2.0 * t2;
+    let t4 = t1 + t2;
+    let t5 = p.m2 * p.l2 * p.g * (q1 + q2).sin();
+    let t6 = q2.sin();
+    let t7 = t1 - t4 * t4 / t3;
+    let t8 = 1.0 / t3 + t4 * t4 / (t3 * t3 * t7);
+    let t9 = q1 - x_ref[0];
+    let t10 = q2 - x_ref[1];
+    let t11 = dq1 - x_ref[2];
+    let t12 = dq2 - x_ref[3];
+    let t13 = s13 * t9 + s23 * t10 + s33 * t11 + s34 * t12;
+    let t14 = s14 * t9 + s24 * t10 + s34 * t11 + s44 * t12;
+    let t15 = 2.0 * p.m2 * p.l1 * p.l2 * t4 * t6 / t3
+        - 2.0 * p.m2 * p.l1 * p.l2 * t4 * t4 * t6 / (t3 * t3);
+    let t16 = t4 * s34 / (t3 * t7);
+    [
+        [
+            -p.l1 * p.g * t0 * q1.sin() - t5
+                - (s13 * t8 - t4 * s14 / (t3 * t7)) / p.r_weight[0],
+            -t5
+                - (t13
+                    * (2.0 * p.m2 * p.l1 * p.l2 * t6 / (t3 * t3)
+                        + 4.0 * p.m2 * p.l1 * p.l2 * t4 * t4 * t6 / (t3 * t3 * t3 * t7)
+                        - 2.0 * p.m2 * p.l1 * p.l2 * t4 * t6 / (t3 * t3 * t7)
+                        - t4 * t4 * t15 / (t3 * t3 * t7 * t7)) + s23 * t8
+                    - 2.0 * p.m2 * p.l1 * p.l2 * t4 * t6 * t14 / (t3 * t3 * t7)
+                    + p.m2 * p.l1 * p.l2 * t6 * t14 / (t3 * t7)
+                    + t4 * t14 * t15 / (t3 * t7 * t7) - t4 * s24 / (t3 * t7))
+                    / p.r_weight[0],
+            -(s33 * t8 - t16) / p.r_weight[0],
+            -(s34 * t8 - t4 * s44 / (t3 * t7)) / p.r_weight[0],
+        ],
+        [
+            -t5 - (s14 / t7 - t4 * s13 / (t3 * t7)) / p.r_weight[1],
+            -t5
+                - (p.m2 * p.l1 * p.l2 * t6 * t13 / (t3 * t7)
+                    - 2.0 * p.m2 * p.l1 * p.l2 * t4 * t6 * t13 / (t3 * t3 * t7)
+                    + t4 * t13 * t15 / (t3 * t7 * t7) - t4 * s23 / (t3 * t7)
+                    - t14 * t15 / (t7 * t7) + s24 / t7) / p.r_weight[1],
+            -(s34 / t7 - t4 * s33 / (t3 * t7)) / p.r_weight[1],
+            -(s44 / t7 - t16) / p.r_weight[1],
+        ],
+    ]
+}
 /// Packs a symmetric matrix as its row-major upper triangle (S11, S12, …, the order of eq. 32).
 pub fn pack(s: &[[f64; STATE]; STATE]) -> [f64; RICCATI] {
     [

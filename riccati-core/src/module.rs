@@ -342,6 +342,57 @@ pub fn generate(model: &mut Model) -> Module {
             },
             &by_x,
         ),
+        (
+            FnSpec {
+                name: "riccati_jacobian_s",
+                doc: docs(&[
+                    "∂Ṡ/∂s of `riccati_rhs`, row k = packed Ṡ entry, column l = packed S entry.",
+                    "",
+                    "A packed off-diagonal entry s_l stands for both S_ij and S_ji, so column l is the",
+                    "derivative with respect to the packed variable (both occurrences): the Jacobian of the",
+                    "map s ↦ Ṡ that an implicit ODE solver integrates. Structural zeros are literal `0.0`.",
+                ]),
+                args: vec![("p", p_ty.clone()), ("x", x_ty.clone()), ("s", s_ty.clone())],
+                ret: mat(quote!(RICCATI), quote!(RICCATI)),
+                shape: Shape::Matrix(sys.riccati_jacobian_s.clone()),
+            },
+            &by_x,
+        ),
+        (
+            FnSpec {
+                name: "riccati_jacobian_x",
+                doc: docs(&["∂Ṡ/∂x of `riccati_rhs` (eq. 21), row k = packed Ṡ entry, column j = state x_j."]),
+                args: vec![("p", p_ty.clone()), ("x", x_ty.clone()), ("s", s_ty.clone())],
+                ret: mat(quote!(RICCATI), quote!(STATE)),
+                shape: Shape::Matrix(sys.riccati_jacobian_x.clone()),
+            },
+            &by_x,
+        ),
+        (
+            FnSpec {
+                name: "dynamics_jacobian",
+                doc: docs(&["(∂ẋ/∂x, ∂ẋ/∂u) of `dynamics` (eq. 6)."]),
+                args: vec![("p", p_ty.clone()), ("x", x_ty.clone()), ("u", q_ty.clone())],
+                ret: quote!((#a_ty, #b_ty)),
+                shape: Shape::Pair(sys.dynamics_jacobian_x.clone(), sys.dynamics_jacobian_u.clone()),
+            },
+            &by_x,
+        ),
+        (
+            FnSpec {
+                name: "control_jacobian",
+                doc: docs(&["∂u/∂x of `control` (eq. 33), with x_ref and S held fixed."]),
+                args: vec![
+                    ("p", p_ty.clone()),
+                    ("x", x_ty.clone()),
+                    ("x_ref", x_ty.clone()),
+                    ("s", s_ty.clone()),
+                ],
+                ret: mat(quote!(DOF), quote!(STATE)),
+                shape: Shape::Matrix(sys.control_jacobian.clone()),
+            },
+            &by_x,
+        ),
     ];
     let mut fns: Vec<EmittedFn> = Vec::new();
     for (spec, map) in specs {

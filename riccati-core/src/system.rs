@@ -82,6 +82,32 @@ pub struct System {
     pub riccati: Vec<Id>,
     /// u of eq. 33.
     pub control: Vec<Id>,
+    /// ∂Ṡ/∂s over the packed entries, `[RICCATI][RICCATI]`.
+    pub riccati_jacobian_s: Vec<Vec<Id>>,
+    /// ∂Ṡ/∂x, `[RICCATI][STATE]`.
+    pub riccati_jacobian_x: Vec<Vec<Id>>,
+    /// ∂ẋ/∂x, `[STATE][STATE]`.
+    pub dynamics_jacobian_x: Vec<Vec<Id>>,
+    /// ∂ẋ/∂u, `[STATE][DOF]`.
+    pub dynamics_jacobian_u: Vec<Vec<Id>>,
+    /// ∂u/∂x (x_ref and S held fixed), `[DOF][STATE]`.
+    pub control_jacobian: Vec<Vec<Id>>,
+}
+
+/// The symbol behind a symbol node.
+fn sym(ctx: &Ctx, id: Id) -> crate::expr::Sym {
+    match ctx.node(id) {
+        crate::expr::Node::Sym(s) => *s,
+        _ => unreachable!("inputs are symbols"),
+    }
+}
+
+/// `[∂fᵢ/∂vⱼ]` by symbolic differentiation on the DAG.
+pub fn jacobian(ctx: &mut Ctx, f: &[Id], vars: &[Id]) -> Vec<Vec<Id>> {
+    let syms: Vec<_> = vars.iter().map(|&v| sym(ctx, v)).collect();
+    f.iter()
+        .map(|&fi| syms.iter().map(|&s| ctx.diff(fi, s)).collect())
+        .collect()
 }
 
 fn weight_symbols(ctx: &mut Ctx, w: &Weight, field: &str) -> Vec<Vec<Id>> {
@@ -302,6 +328,15 @@ impl System {
         let rbse = matvec(ctx, &r_inv, &bse);
         let control: Vec<Id> = (0..n).map(|k| ctx.sub(model.gravity[k], rbse[k])).collect();
 
+        // Jacobians. A packed off-diagonal entry s_l stands for both S_ij and
+        // S_ji, so ∂/∂s_l is the derivative of the packed map s ↦ Ṡ, which
+        // counts both occurrences (what an implicit ODE solver needs).
+        let riccati_jacobian_s = jacobian(ctx, &riccati, &s_packed);
+        let riccati_jacobian_x = jacobian(ctx, &riccati, &x);
+        let dynamics_jacobian_x = jacobian(ctx, &dynamics, &x);
+        let dynamics_jacobian_u = jacobian(ctx, &dynamics, &u);
+        let control_jacobian = jacobian(ctx, &control, &x);
+
         System {
             dof: n,
             state: ns,
@@ -320,6 +355,11 @@ impl System {
             dynamics,
             riccati,
             control,
+            riccati_jacobian_s,
+            riccati_jacobian_x,
+            dynamics_jacobian_x,
+            dynamics_jacobian_u,
+            control_jacobian,
         }
     }
 }

@@ -164,3 +164,40 @@ pub fn flat_dense(m: &DMatrix<f64>) -> Vec<f64> {
         .flat_map(|i| (0..m.ncols()).map(move |j| m[(i, j)]))
         .collect()
 }
+
+impl Reference<'_> {
+    /// Directional derivative of Ṡ(S) in the symmetric direction `e`:
+    /// d/dε Ṡ(S + εE) = −(−E N S − S N E + E A + Aᵀ E), N = B R⁻¹ Bᵀ.
+    pub fn riccati_directional(
+        &self,
+        x: &[f64],
+        s: &DMatrix<f64>,
+        e: &DMatrix<f64>,
+    ) -> DMatrix<f64> {
+        let (a, b) = self.state_matrices(x);
+        let n = &b * inverse(&self.r) * b.transpose();
+        let df = -(e * &n * s) - s * &n * e + e * &a + a.transpose() * e;
+        -df
+    }
+}
+
+/// The symmetric direction of packed entry `l`: E_ij = E_ji = 1.
+pub fn packed_direction(l: usize, n: usize) -> DMatrix<f64> {
+    let mut unit = vec![0.0; n * (n + 1) / 2];
+    unit[l] = 1.0;
+    unpack(&unit, n)
+}
+
+/// Central finite difference of `f` at `x` along coordinate `j`, step `h·(1+|x_j|)`.
+pub fn central_difference(f: impl Fn(&[f64]) -> Vec<f64>, x: &[f64], j: usize, h: f64) -> Vec<f64> {
+    let step = h * (1.0 + x[j].abs());
+    let mut xp = x.to_vec();
+    xp[j] += step;
+    let mut xm = x.to_vec();
+    xm[j] -= step;
+    f(&xp)
+        .iter()
+        .zip(f(&xm))
+        .map(|(a, b)| (a - b) / (2.0 * step))
+        .collect()
+}

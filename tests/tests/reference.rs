@@ -4,7 +4,10 @@
 //! relative error ≤ 1e-12. Also: both routes return bit-identical values.
 
 use proptest::prelude::*;
-use tests::{flat, flat_dense, load_model, pack, rel_err, unpack, Oracle, Reference};
+use tests::{
+    central_difference, flat, flat_dense, load_model, pack, packed_direction, rel_err, unpack,
+    Oracle, Reference,
+};
 
 const TOL: f64 = 1e-12;
 
@@ -92,6 +95,13 @@ macro_rules! reference_tests {
                     let s_full = unpack(&s, g::STATE);
                     check("riccati_rhs", &g::riccati_rhs(&p, &x, &s), &pack(&reference.riccati_rhs(&x, &s_full)))?;
                     check("control", &g::control(&p, &x, &x_ref, &s), reference.control(&x, &x_ref, &s_full).as_slice())?;
+                    // ∂Ṡ/∂s exactly, column by column, against the dense directional derivative.
+                    let js = g::riccati_jacobian_s(&p, &x, &s);
+                    for l in 0..g::RICCATI {
+                        let col: Vec<f64> = js.iter().map(|row| row[l]).collect();
+                        let want = pack(&reference.riccati_directional(&x, &s_full, &packed_direction(l, g::STATE)));
+                        check(&format!("riccati_jacobian_s column {l}"), &col, &want)?;
+                    }
                     prop_assert_eq!(g::pack(&g::unpack(&s)), s);
                     prop_assert_eq!(flat(&g::unpack(&s)), flat_dense(&s_full));
                 }
@@ -199,3 +209,61 @@ fn cylindrical_matches_eq_28_typed_in_by_hand() {
     assert!((c[1][0] + 1.7 * 1.2 * 0.7).abs() < 1e-15);
     assert_eq!(gravity(&p, &q), [0.0, 0.0, -0.34 * 9.81]);
 }
+
+/// The Jacobians that need derivatives of A(x), B(x), against central finite
+/// differences of the generated functions themselves (relative 1e-6).
+macro_rules! jacobian_fd_tests {
+    ($test:ident, $m:path) => {
+        mod $test {
+            use super::*;
+            use $m as g;
+
+            fn fd_check(what: &str, exact: &[Vec<f64>], f: impl Fn(&[f64]) -> Vec<f64>, at: &[f64]) -> Result<(), TestCaseError> {
+                // Tolerance: truncation O(h²) relative to the derivative, plus the
+                // rounding of the difference quotient, ~ε·|f|/h (Ṡ reaches 1e4 here).
+                let h = 1e-6;
+                let fmax = f(at).iter().map(|v| v.abs()).fold(0.0, f64::max);
+                for j in 0..at.len() {
+                    let fd = central_difference(&f, at, j, h);
+                    let col: Vec<f64> = exact.iter().map(|row| row[j]).collect();
+                    let scale = fd.iter().chain(&col).map(|v| v.abs()).fold(1.0, f64::max);
+                    let tol = 1e-6 * scale + 1e-14 * fmax / (h * (1.0 + at[j].abs()));
+                    let err = col.iter().zip(&fd).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                    prop_assert!(err <= tol, "{what} column {j}: |exact - fd| = {err:e} > {tol:e}\n exact {col:?}\n fd {fd:?}");
+                }
+                Ok(())
+            }
+
+            proptest! {
+                #![proptest_config(ProptestConfig::with_cases(200))]
+                #[test]
+                fn jacobians_match_finite_differences(
+                    x in prop::collection::vec(-2.0..2.0f64, g::STATE),
+                    x_ref in prop::collection::vec(-2.0..2.0f64, g::STATE),
+                    u in prop::collection::vec(-5.0..5.0f64, g::DOF),
+                    s in prop::collection::vec(-1.0..1.0f64, g::RICCATI),
+                ) {
+                    let p = g::Params::default();
+                    let arr = |v: &[f64]| -> [f64; g::STATE] { v.try_into().unwrap() };
+                    let x_a = arr(&x);
+                    let x_ref: [f64; g::STATE] = arr(&x_ref);
+                    let u_a: [f64; g::DOF] = u.clone().try_into().unwrap();
+                    let s_a: [f64; g::RICCATI] = s.clone().try_into().unwrap();
+                    let rows = |m: &[[f64; g::STATE]]| m.iter().map(|r| r.to_vec()).collect::<Vec<_>>();
+                    fd_check("riccati_jacobian_x", &rows(&g::riccati_jacobian_x(&p, &x_a, &s_a)), |xx| g::riccati_rhs(&p, &arr(xx), &s_a).to_vec(), &x)?;
+                    let js: Vec<Vec<f64>> = g::riccati_jacobian_s(&p, &x_a, &s_a).iter().map(|r| r.to_vec()).collect();
+                    fd_check("riccati_jacobian_s", &js, |ss| g::riccati_rhs(&p, &x_a, &ss.try_into().unwrap()).to_vec(), &s)?;
+                    let (jx, ju) = g::dynamics_jacobian(&p, &x_a, &u_a);
+                    fd_check("dynamics_jacobian x", &rows(&jx), |xx| g::dynamics(&p, &arr(xx), &u_a).to_vec(), &x)?;
+                    let ju: Vec<Vec<f64>> = ju.iter().map(|r| r.to_vec()).collect();
+                    fd_check("dynamics_jacobian u", &ju, |uu| g::dynamics(&p, &x_a, &uu.try_into().unwrap()).to_vec(), &u)?;
+                    fd_check("control_jacobian", &rows(&g::control_jacobian(&p, &x_a, &x_ref, &s_a)), |xx| g::control(&p, &arr(xx), &x_ref, &s_a).to_vec(), &x)?;
+                }
+            }
+        }
+    };
+}
+
+jacobian_fd_tests!(fd_generated_cylindrical, generated::cylindrical);
+jacobian_fd_tests!(fd_macro_cylindrical, arm_models::cylindrical);
+jacobian_fd_tests!(fd_generated_planar2, generated::planar2);

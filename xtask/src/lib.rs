@@ -82,7 +82,7 @@ impl Generated {
             self.path.display()
         );
         for (name, ops) in &self.module.stats {
-            s.push_str(&format!("    {name:<16} {ops}\n"));
+            s.push_str(&format!("    {name:<20} {ops}\n"));
         }
         s
     }
