@@ -26,6 +26,10 @@
 //! assert!(x.iter().chain(&s).all(|v| v.is_finite()));
 //! ```
 
+pub mod arm;
+#[rustfmt::skip]
+pub mod registry;
+
 #[rustfmt::skip]
 pub mod cylindrical;
 #[rustfmt::skip]

@@ -275,7 +275,12 @@ impl Lowerer<'_> {
 }
 
 /// A list of expressions of a given length, or an error at the list.
-fn vector<'a>(v: &'a Value, len: usize, what: &str, unit: &str) -> Result<Vec<&'a Expr>, Error> {
+fn vector<'a>(
+    v: &'a Value,
+    len: usize,
+    what: &str,
+    unit: &str,
+) -> Result<Vec<(&'a Expr, &'a str)>, Error> {
     match v {
         Value::List(items, span) => {
             if items.len() != len {
@@ -290,7 +295,7 @@ fn vector<'a>(v: &'a Value, len: usize, what: &str, unit: &str) -> Result<Vec<&'
             items
                 .iter()
                 .map(|it| match it {
-                    Value::Expr(e) => Ok(e),
+                    Value::Expr(e, text) => Ok((e, text.as_str())),
                     Value::List(_, s) => Err(Error::new(
                         *s,
                         format!("expected a scalar entry of {what}, found a list"),
@@ -298,7 +303,7 @@ fn vector<'a>(v: &'a Value, len: usize, what: &str, unit: &str) -> Result<Vec<&'
                 })
                 .collect()
         }
-        Value::Expr(e) => Err(Error::new(
+        Value::Expr(e, _) => Err(Error::new(
             e.span(),
             format!("{what} must be a list `[..]` of {len} entries"),
         )),
@@ -311,7 +316,7 @@ fn matrix<'a>(
     len: usize,
     what: &str,
     unit: &str,
-) -> Result<Vec<Vec<&'a Expr>>, Error> {
+) -> Result<Vec<Vec<(&'a Expr, &'a str)>>, Error> {
     match v {
         Value::List(rows, span) => {
             if rows.len() != len {
@@ -334,14 +339,14 @@ fn matrix<'a>(
                         ),
                     )),
                     Value::List(..) => vector(r, len, what, unit),
-                    Value::Expr(e) => Err(Error::new(
+                    Value::Expr(e, _) => Err(Error::new(
                         e.span(),
                         format!("{what} must be a nested list `[[..], ..]` of {len} rows"),
                     )),
                 })
                 .collect()
         }
-        Value::Expr(e) => Err(Error::new(
+        Value::Expr(e, _) => Err(Error::new(
             e.span(),
             format!("{what} must be a nested list `[[..], ..]`"),
         )),
@@ -360,7 +365,7 @@ fn weight(
     if !full {
         let items = vector(v, len, what, unit)?;
         let mut out = Vec::with_capacity(len);
-        for e in items {
+        for (e, _) in items {
             let x = low.constant(e)?;
             if strict && x <= 0.0 {
                 return Err(Error::new(
@@ -383,7 +388,7 @@ fn weight(
     let rows = matrix(v, len, what, unit)?;
     let mut m = vec![vec![0.0; len]; len];
     for (i, row) in rows.iter().enumerate() {
-        for (j, e) in row.iter().enumerate() {
+        for (j, (e, _)) in row.iter().enumerate() {
             m[i][j] = low.constant(e)?;
         }
     }
@@ -391,7 +396,7 @@ fn weight(
         for j in 0..i {
             if m[i][j] != m[j][i] {
                 return Err(Error::new(
-                    rows[i][j].span(),
+                    rows[i][j].0.span(),
                     format!(
                         "{what} must be symmetric: [{i}][{j}] = {} but [{j}][{i}] = {}",
                         m[i][j], m[j][i]
@@ -417,7 +422,7 @@ fn weight(
                 "positive semidefinite"
             };
             return Err(Error::new(
-                rows[j][j].span(),
+                rows[j][j].0.span(),
                 format!("{what} must be {kind}; it fails at row {j}"),
             ));
         }
@@ -541,12 +546,12 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         Ok(rows) => {
             source.mass = rows
                 .iter()
-                .map(|r| r.iter().map(|e| e.to_text()).collect())
+                .map(|r| r.iter().map(|(_, t)| t.to_string()).collect())
                 .collect();
             let mut ok = true;
             for row in &rows {
                 let mut out = Vec::new();
-                for e in row {
+                for (e, _) in row {
                     match low.lower(e, Scope::Positions) {
                         Ok(id) => out.push(id),
                         Err(er) => {
@@ -563,7 +568,7 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
                         let (a, b) = (mass[i][j], mass[j][i]);
                         if a != b && !numerically_equal(low.ctx, a, b) {
                             errs.push(Error::new(
-                                rows[i][j].span(),
+                                rows[i][j].0.span(),
                                 format!(
                                     "mass is not symmetric: mass[{i}][{j}] = {} but mass[{j}][{i}] = {}",
                                     low.ctx.display(a),
@@ -586,12 +591,12 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
             Ok(rows) => {
                 source.coriolis = Some(
                     rows.iter()
-                        .map(|r| r.iter().map(|e| e.to_text()).collect())
+                        .map(|r| r.iter().map(|(_, t)| t.to_string()).collect())
                         .collect(),
                 );
                 for row in &rows {
                     let mut out = Vec::new();
-                    for e in row {
+                    for (e, _) in row {
                         match low.lower(e, Scope::States) {
                             Ok(id) => out.push(id),
                             Err(er) => errs.push(er),
@@ -610,8 +615,8 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
     if let Some(g) = &def.gravity {
         match vector(&g.value, n, "gravity", &joint_unit) {
             Ok(items) => {
-                source.gravity = Some(items.iter().map(|e| e.to_text()).collect());
-                for e in items {
+                source.gravity = Some(items.iter().map(|(_, t)| t.to_string()).collect());
+                for (e, _) in items {
                     match low.lower(e, Scope::Positions) {
                         Ok(id) => gravity.push(id),
                         Err(er) => errs.push(er),
@@ -621,8 +626,8 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
             Err(e) => errs.push(e),
         }
     } else if let Some(v) = &def.potential {
-        source.potential = Some(v.value.to_text());
-        match low.lower(&v.value, Scope::Positions) {
+        source.potential = Some(v.value.1.clone());
+        match low.lower(&v.value.0, Scope::Positions) {
             Ok(id) => potential = Some(id),
             Err(er) => errs.push(er),
         }

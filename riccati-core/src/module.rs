@@ -509,6 +509,17 @@ pub fn generate(model: &mut Model) -> Module {
 }
 
 impl Module {
+    /// A module with no items (placeholder for non-model generated files).
+    pub fn empty() -> Module {
+        Module {
+            name: String::new(),
+            docs: Vec::new(),
+            items: TokenStream::new(),
+            stats: Vec::new(),
+            riccati_len: 0,
+        }
+    }
+
     /// The macro expansion: `pub mod name { ... }`.
     pub fn to_macro_tokens(&self) -> TokenStream {
         let name = Ident::new(&self.name, Span::call_site());

@@ -73,8 +73,9 @@ impl Expr {
 /// A value of a field: an expression, or a bracketed list of values.
 #[derive(Clone, Debug)]
 pub enum Value {
-    /// A scalar expression.
-    Expr(Expr),
+    /// A scalar expression, with its source text (its tokens as written,
+    /// space-separated).
+    Expr(Expr, String),
     /// `[a, b, ...]` with the span of the brackets.
     List(Vec<Value>, Span),
 }
@@ -83,7 +84,7 @@ impl Value {
     /// The span of the value.
     pub fn span(&self) -> Span {
         match self {
-            Value::Expr(e) => e.span(),
+            Value::Expr(e, _) => e.span(),
             Value::List(_, s) => *s,
         }
     }
@@ -115,8 +116,8 @@ pub struct ArmDef {
     pub coriolis: Option<Field<Value>>,
     /// `gravity: [..]`
     pub gravity: Option<Field<Value>>,
-    /// `potential: expr`
-    pub potential: Option<Field<Expr>>,
+    /// `potential: expr`, with its source text
+    pub potential: Option<Field<(Expr, String)>>,
     /// `q_weight: [..]` or `[[..], ..]`
     pub q_weight: Field<Value>,
     /// `r_weight: [..]` or `[[..], ..]`
@@ -376,7 +377,10 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
     let r_weight = value_field("r_weight", true, &mut errs);
     let potential = match take("potential") {
         Some((_, key, v, vspan)) => match parse_expr(&v, vspan) {
-            Ok(value) => Some(Field { key, value }),
+            Ok(value) => Some(Field {
+                key,
+                value: (value, tokens_text(&v)),
+            }),
             Err(e) => {
                 errs.push(e);
                 None
@@ -470,8 +474,18 @@ fn parse_value(v: &[TokenTree], vspan: Span) -> Result<Value, Error> {
                 "unexpected token after a list; missing comma?",
             ))
         }
-        _ => parse_expr(v, vspan).map(Value::Expr),
+        _ => parse_expr(v, vspan).map(|e| Value::Expr(e, tokens_text(v))),
     }
+}
+
+/// The source text of a token sequence: its tokens as written, separated by
+/// single spaces (groups keep their delimiters).
+pub fn tokens_text(tokens: &[TokenTree]) -> String {
+    tokens
+        .iter()
+        .map(ToString::to_string)
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 /// Parses one expression from a token slice; `end` locates errors about a

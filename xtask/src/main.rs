@@ -8,6 +8,7 @@ use xtask::{generate_model_file, generate_workspace, TaskError};
 const USAGE: &str = "\
 usage:
   cargo xtask test                                      run every test (what CI runs)
+  cargo xtask verify [--model NAME]                     CasADi cross-check of the generated code
   cargo xtask generate [--check]                        regenerate generated/src from arm-models/src
   cargo xtask generate --model FILE --out DIR [--check]  generate DIR/<name>.rs for each arm! block in FILE
 
@@ -45,7 +46,7 @@ fn run(args: &[String]) -> Result<(), TaskError> {
                     )))
                 }
             };
-            for g in &generated {
+            for g in generated.iter().filter(|g| !g.module.name.is_empty()) {
                 print!("{}", g.summary());
             }
             if check {
@@ -54,6 +55,13 @@ fn run(args: &[String]) -> Result<(), TaskError> {
             Ok(())
         }
         "test" => xtask::run_tests(),
+        "verify" => match args.get(1..).unwrap_or_default() {
+            [] => xtask::verify(None),
+            [flag, name] if flag == "--model" => xtask::verify(Some(name)),
+            _ => Err(TaskError::Other(format!(
+                "usage: cargo xtask verify [--model NAME]\n{USAGE}"
+            ))),
+        },
         "help" | "--help" | "-h" => {
             println!("{USAGE}");
             Ok(())
