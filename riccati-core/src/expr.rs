@@ -580,6 +580,25 @@ impl Ctx {
         r
     }
 
+    /// `e` with every sharing barrier removed and rebuilt canonically (for
+    /// display and algebraic comparison).
+    pub fn strip_shares(&mut self, e: Id) -> Id {
+        let mut memo = HashMap::new();
+        let shares: Vec<Id> = self
+            .reachable(&[e])
+            .into_iter()
+            .filter(|id| matches!(self.node(*id), Node::Share(_)))
+            .collect();
+        for id in shares {
+            // children first, so the inner node is already stripped
+            if let Node::Share(a) = self.node(id).clone() {
+                let inner = self.subst_rec(a, &mut memo);
+                memo.insert(id, inner);
+            }
+        }
+        self.subst_rec(e, &mut memo)
+    }
+
     /// Copies `e` from another arena into this one, matching symbols by name.
     pub fn import(&mut self, other: &Ctx, e: Id) -> Id {
         let mut memo = HashMap::new();
@@ -671,15 +690,30 @@ impl Ctx {
     /// Plain-text rendering for reports and error messages (`^` for powers).
     pub fn display(&self, e: Id) -> String {
         let mut out = String::new();
-        self.write_text(e, 0, &mut out);
+        self.write_text(e, 0, false, &mut out);
         out
     }
 
-    fn write_text(&self, e: Id, prec: u8, out: &mut String) {
+    /// Like [`Ctx::display`], with terminating fractions written as decimals
+    /// (`0.10785` rather than `2157/20000`), as a hand derivation would.
+    pub fn display_decimal(&self, e: Id) -> String {
+        let mut out = String::new();
+        self.write_text(e, 0, true, &mut out);
+        out
+    }
+
+    fn write_text(&self, e: Id, prec: u8, decimal: bool, out: &mut String) {
         use fmt::Write;
+        let num = |r: Rational| {
+            if decimal {
+                decimal_text(r).unwrap_or_else(|| r.to_string())
+            } else {
+                r.to_string()
+            }
+        };
         match self.node(e) {
             Node::Const(r) => {
-                let s = r.to_string();
+                let s = num(*r);
                 let needs = (r.is_negative() || !r.is_integer()) && prec > 0;
                 if needs {
                     let _ = write!(out, "({s})");
@@ -701,18 +735,15 @@ impl Ctx {
                         out.push_str(" + ");
                     }
                     if !mag.is_one() {
+                        let m = num(mag);
                         let _ = write!(
                             out,
                             "{}*",
-                            if mag.is_integer() {
-                                mag.to_string()
-                            } else {
-                                format!("({mag})")
-                            }
+                            if m.contains('/') { format!("({m})") } else { m }
                         );
-                        self.write_text(*t, 1, out);
+                        self.write_text(*t, 1, decimal, out);
                     } else {
-                        self.write_text(*t, 1, out);
+                        self.write_text(*t, 1, decimal, out);
                     }
                 }
                 if !c.is_zero() {
@@ -720,7 +751,7 @@ impl Ctx {
                         out,
                         " {} {}",
                         if c.is_negative() { "-" } else { "+" },
-                        c.abs()
+                        num(c.abs())
                     );
                 }
                 if wrap {
@@ -736,7 +767,7 @@ impl Ctx {
                     if i > 0 {
                         out.push('*');
                     }
-                    self.write_text(*b, 3, out);
+                    self.write_text(*b, 3, decimal, out);
                     if *k != 1 {
                         let _ = write!(
                             out,
@@ -753,14 +784,42 @@ impl Ctx {
                     out.push(')');
                 }
             }
-            Node::Share(a) => self.write_text(*a, prec, out),
+            Node::Share(a) => self.write_text(*a, prec, decimal, out),
             Node::Func(f, a) => {
                 let _ = write!(out, "{}(", f.name());
-                self.write_text(*a, 0, out);
+                self.write_text(*a, 0, decimal, out);
                 out.push(')');
             }
         }
     }
+}
+
+/// `r` as a terminating decimal, when its denominator is 2ᵃ5ᵇ.
+fn decimal_text(r: Rational) -> Option<String> {
+    if r.is_integer() {
+        return Some(r.to_string());
+    }
+    let mut d = r.denom();
+    let (mut twos, mut fives) = (0u32, 0u32);
+    while d % 2 == 0 {
+        d /= 2;
+        twos += 1;
+    }
+    while d % 5 == 0 {
+        d /= 5;
+        fives += 1;
+    }
+    if d != 1 {
+        return None;
+    }
+    let digits = twos.max(fives);
+    let scale = 10i128.checked_pow(digits)?;
+    let n = i128::from(r.numer()) * (scale / i128::from(r.denom()));
+    let sign = if n < 0 { "-" } else { "" };
+    let n = n.abs();
+    let int = n / scale;
+    let frac = format!("{:0width$}", n % scale, width = digits as usize);
+    Some(format!("{sign}{int}.{}", frac.trim_end_matches('0')))
 }
 
 /// Evaluates a fixed set of outputs of a [`Ctx`] at many points.

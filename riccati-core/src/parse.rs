@@ -456,7 +456,7 @@ fn single_group(
 }
 
 /// Parses a field value: a bracketed (possibly nested) list or an expression.
-fn parse_value(v: &[TokenTree], vspan: Span) -> Result<Value, Error> {
+pub fn parse_value(v: &[TokenTree], vspan: Span) -> Result<Value, Error> {
     match v {
         [TokenTree::Group(g)] if g.delimiter() == Delimiter::Bracket => {
             let mut items = Vec::new();

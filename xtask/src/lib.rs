@@ -12,6 +12,8 @@ use std::time::Instant;
 
 use riccati_core::Module;
 
+pub mod compare;
+
 /// Why a task failed, and the exit code it maps to.
 #[derive(Debug)]
 pub enum TaskError {

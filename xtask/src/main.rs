@@ -9,6 +9,7 @@ const USAGE: &str = "\
 usage:
   cargo xtask test                                      run every test (what CI runs)
   cargo xtask verify [--model NAME]                     CasADi cross-check of the generated code
+  cargo xtask compare NAME [--hand FILE]                generated equations vs a hand derivation
   cargo xtask generate [--check]                        regenerate generated/src from arm-models/src
   cargo xtask generate --model FILE --out DIR [--check]  generate DIR/<name>.rs for each arm! block in FILE
 
@@ -55,6 +56,21 @@ fn run(args: &[String]) -> Result<(), TaskError> {
             Ok(())
         }
         "test" => xtask::run_tests(),
+        "compare" => {
+            let (name, hand) = match args.get(1..).unwrap_or_default() {
+                [name] => (name, None),
+                [name, flag, file] if flag == "--hand" => (name, Some(PathBuf::from(file))),
+                _ => {
+                    return Err(TaskError::Other(format!(
+                        "usage: cargo xtask compare NAME [--hand FILE]\n{USAGE}"
+                    )))
+                }
+            };
+            let cmp = xtask::compare::compare_model(name, hand.as_deref())?;
+            print!("{}", cmp.render());
+            println!("\n(written to target/compare/{name}.md)");
+            Ok(())
+        }
         "verify" => match args.get(1..).unwrap_or_default() {
             [] => xtask::verify(None),
             [flag, name] if flag == "--model" => xtask::verify(Some(name)),

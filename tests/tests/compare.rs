@@ -1,0 +1,105 @@
+//! The hand-derivation comparison: pinned verdicts on the paper's printed
+//! equations (snapshot), `exact` everywhere on an exact hand derivation, a
+//! planted wrong term found and named, and bad hand files rejected with
+//! `file:line:col`.
+
+use xtask::compare::{compare_model, Verdict};
+use xtask::TaskError;
+
+fn fixture(name: &str) -> std::path::PathBuf {
+    xtask::workspace_root()
+        .join("tests/fixtures/hand")
+        .join(name)
+}
+
+#[test]
+fn verdicts_on_the_paper_are_pinned() {
+    let cmp = compare_model("cylindrical", None).unwrap();
+    let got = cmp.verdicts();
+    let path = xtask::workspace_root().join("tests/snapshots/compare_cylindrical.txt");
+    if std::env::var_os("UPDATE_SNAPSHOTS").is_some() {
+        std::fs::write(&path, &got).unwrap();
+    }
+    let want =
+        std::fs::read_to_string(&path).expect("snapshot (run with UPDATE_SNAPSHOTS=1 to create)");
+    assert_eq!(
+        got, want,
+        "verdicts changed; if intended, rerun with UPDATE_SNAPSHOTS=1 and review the diff"
+    );
+    // The paper's dS44 has x22·x21 where the derivation gives x12·x21 (q2·q̇1).
+    let row = cmp.rows.iter().find(|r| r.entry == "dS44").unwrap();
+    assert_eq!(row.verdict, Verdict::Mismatch);
+    assert_eq!(row.monomials.len(), 1);
+    assert_eq!(row.monomials[0].monomial, "S45");
+}
+
+#[test]
+fn an_exact_derivation_is_exact_everywhere() {
+    let cmp = compare_model("cylindrical", Some(&fixture("cylindrical_exact.hand"))).unwrap();
+    assert_eq!(cmp.rows.len(), 9 + 9 + 3 + 36 + 18 + 21 + 3);
+    for r in &cmp.rows {
+        assert_eq!(
+            r.verdict,
+            Verdict::Exact,
+            "{}: {:e}\n gen  {}\n hand {}",
+            r.entry,
+            r.term_error,
+            r.generated,
+            r.hand
+        );
+    }
+}
+
+#[test]
+fn a_planted_wrong_term_is_found_and_named() {
+    let cmp = compare_model("cylindrical", Some(&fixture("cylindrical_planted.hand"))).unwrap();
+    let bad: Vec<_> = cmp
+        .rows
+        .iter()
+        .filter(|r| r.verdict != Verdict::Exact)
+        .collect();
+    assert_eq!(
+        bad.len(),
+        1,
+        "{:?}",
+        bad.iter().map(|r| &r.entry).collect::<Vec<_>>()
+    );
+    assert_eq!(bad[0].entry, "dS25");
+    assert_eq!(bad[0].verdict, Verdict::Mismatch);
+    assert_eq!(bad[0].monomials.len(), 1);
+    let m = &bad[0].monomials[0];
+    assert_eq!(m.monomial, "S24");
+    assert!(
+        m.generated.contains("dq1") && m.hand.contains("dq2"),
+        "{m:?}"
+    );
+    assert!(cmp.render().contains("| S24 |"));
+}
+
+fn bad_input(name: &str) -> String {
+    match compare_model("cylindrical", Some(&fixture(name))) {
+        Err(TaskError::BadInput(s)) => s,
+        Err(e) => panic!("{name}: expected a bad-input error, got {e}"),
+        Ok(_) => panic!("{name}: expected an error"),
+    }
+}
+
+#[test]
+fn bad_hand_files_get_file_line_col_errors() {
+    let e = bad_input("bad_unknown_symbol.hand");
+    assert_eq!(
+        e,
+        "tests/fixtures/hand/bad_unknown_symbol.hand:31:50: unknown symbol `ε`: expected a joint, a velocity, a parameter, Sij, t or a `let` name"
+    );
+    let e = bad_input("bad_no_such_entry.hand");
+    assert_eq!(
+        e,
+        "tests/fixtures/hand/bad_no_such_entry.hand:48:14: there is no entry `S77`: S is 6×6 for this model (indices 1..=6)"
+    );
+    let e = bad_input("bad_missing_entry.hand");
+    assert!(
+        e.starts_with("tests/fixtures/hand/bad_missing_entry.hand:"),
+        "{e}"
+    );
+    assert!(e.ends_with("missing entry: no equation for dS23"), "{e}");
+}

@@ -1,0 +1,1063 @@
+//! `cargo xtask compare NAME`: holds a hand derivation (a `.hand` file, see
+//! `arm-models/hand/cylindrical.hand` for the format) against the generated
+//! equations of the model, entry by entry, and, for every mismatch, monomial
+//! by monomial in the entries of S.
+//!
+//! Both sides are built in the model's expression arena: the generated side
+//! with its parameters and weights replaced by their exact default values and
+//! x_ref by the hand file's `reference`, the hand side from its text. They
+//! are compared numerically at random states (q ∈ [0.1, 2.5], q̇ ∈ [-2, 2],
+//! S ∈ [-1, 1], t ∈ [0, 20]):
+//! - `exact`: |gen − hand| ≤ 1e-12 · (Σ|terms|) at every state,
+//! - `rounding`: ≤ 1e-2 · (Σ|terms|), where Σ|terms| is the larger of the two
+//!   sides' sums of the magnitudes of their additive terms, so cancellation
+//!   cannot inflate the error and the printed constants' precision explains it,
+//! - `MISMATCH` otherwise.
+//!
+//! Ṡ is a polynomial of degree two in S and u one of degree one, so for them
+//! the coefficients of 1, S_k and S_k·S_l are compared the same way, one by
+//! one, and the entry's verdict is the worst of its coefficients' (a wrong
+//! small term cannot hide behind the large R⁻¹ terms); every monomial whose
+//! coefficients mismatch is printed with both coefficients.
+
+use std::collections::HashMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use proc_macro2::{TokenStream, TokenTree};
+use riccati_core::expr::{Ctx, Evaluator, Id, Node, Sym};
+use riccati_core::model::Model;
+use riccati_core::parse::{parse_expr, parse_value, Expr, Value};
+use riccati_core::rational::Rational;
+use riccati_core::system::{names, packed_index, System};
+
+use crate::TaskError;
+
+/// Samples per comparison.
+pub const SAMPLES: usize = 200;
+
+/// How a hand-derived entry relates to the generated one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Verdict {
+    /// equal to 1e-12 of the terms' magnitudes
+    Exact,
+    /// within 1e-2 of the terms' magnitudes
+    Rounding,
+    /// anything else
+    Mismatch,
+}
+
+impl Verdict {
+    /// The table's word.
+    pub fn word(self) -> &'static str {
+        match self {
+            Verdict::Exact => "exact",
+            Verdict::Rounding => "rounding",
+            Verdict::Mismatch => "MISMATCH",
+        }
+    }
+
+    fn of(err: f64) -> Verdict {
+        if err <= 1e-12 {
+            Verdict::Exact
+        } else if err <= 1e-2 {
+            Verdict::Rounding
+        } else {
+            Verdict::Mismatch
+        }
+    }
+}
+
+/// One differing monomial of a mismatched entry.
+#[derive(Clone, Debug)]
+pub struct MonomialDiff {
+    /// `1`, `S14` or `S14·S45`
+    pub monomial: String,
+    /// its coefficient in the generated entry
+    pub generated: String,
+    /// its coefficient in the hand-derived entry
+    pub hand: String,
+}
+
+/// One row of the comparison table.
+#[derive(Clone, Debug)]
+pub struct Row {
+    /// `A44`, `dS12`, `u1`, …
+    pub entry: String,
+    /// max |gen − hand| / max(|gen|, |hand|)
+    pub rel_error: f64,
+    /// max |gen − hand| / Σ|terms|
+    pub term_error: f64,
+    /// the verdict (from `term_error`)
+    pub verdict: Verdict,
+    /// both sides, as text (for mismatches)
+    pub generated: String,
+    /// the hand side as text
+    pub hand: String,
+    /// differing monomials (mismatches of Ṡ and u)
+    pub monomials: Vec<MonomialDiff>,
+}
+
+/// The whole comparison.
+pub struct Comparison {
+    /// model name
+    pub model: String,
+    /// hand file as given
+    pub hand_file: String,
+    /// rows in table order
+    pub rows: Vec<Row>,
+}
+
+fn err_at(file: &str, line: usize, col: usize, msg: impl AsRef<str>) -> String {
+    format!("{file}:{line}:{col}: {}", msg.as_ref())
+}
+
+fn span_col(span: proc_macro2::Span) -> usize {
+    span.start().column + 1
+}
+
+struct HandLine {
+    line: usize,
+    kind: HandKind,
+}
+
+enum HandKind {
+    Let(String, Expr),
+    Matrix(String, Value, proc_macro2::Span),
+    Control(usize, Expr),
+    Riccati(Expr, Expr),
+}
+
+struct Parsed {
+    model: Option<(String, usize)>,
+    reference: Option<(Vec<Expr>, usize, proc_macro2::Span)>,
+    lines: Vec<HandLine>,
+}
+
+fn split_eq(tokens: &[TokenTree]) -> Option<(Vec<TokenTree>, Vec<TokenTree>)> {
+    let pos = tokens
+        .iter()
+        .position(|t| matches!(t, TokenTree::Punct(p) if p.as_char() == '='))?;
+    Some((tokens[..pos].to_vec(), tokens[pos + 1..].to_vec()))
+}
+
+fn parse_hand(text: &str, file: &str) -> Result<Parsed, Vec<String>> {
+    let mut errs = Vec::new();
+    let mut out = Parsed {
+        model: None,
+        reference: None,
+        lines: Vec::new(),
+    };
+    for (i, raw) in text.lines().enumerate() {
+        let line = i + 1;
+        let trimmed = raw.trim();
+        if trimmed.is_empty() || trimmed.starts_with('#') {
+            continue;
+        }
+        let tokens: Vec<TokenTree> = match raw.parse::<TokenStream>() {
+            Ok(ts) => ts.into_iter().collect(),
+            Err(e) => {
+                errs.push(err_at(
+                    file,
+                    line,
+                    span_col(e.span()),
+                    format!("cannot read this line: {e}"),
+                ));
+                continue;
+            }
+        };
+        let eol = tokens
+            .last()
+            .map(TokenTree::span)
+            .unwrap_or_else(proc_macro2::Span::call_site);
+        let first = match &tokens[0] {
+            TokenTree::Ident(id) => Some(id.to_string()),
+            _ => None,
+        };
+        let colon = matches!(tokens.get(1), Some(TokenTree::Punct(p)) if p.as_char() == ':');
+        match first.as_deref() {
+            Some("model") if colon => match tokens.get(2..) {
+                Some([TokenTree::Ident(id)]) => out.model = Some((id.to_string(), line)),
+                _ => errs.push(err_at(
+                    file,
+                    line,
+                    span_col(tokens[0].span()),
+                    "expected `model: NAME`",
+                )),
+            },
+            Some("reference") if colon => match parse_value(&tokens[2..], tokens[1].span()) {
+                Ok(Value::List(items, span)) => {
+                    let mut exprs = Vec::new();
+                    for it in items {
+                        match it {
+                            Value::Expr(e, _) => exprs.push(e),
+                            Value::List(_, s) => errs.push(err_at(
+                                file,
+                                line,
+                                span_col(s),
+                                "expected an expression of t",
+                            )),
+                        }
+                    }
+                    out.reference = Some((exprs, line, span));
+                }
+                Ok(v) => errs.push(err_at(
+                    file,
+                    line,
+                    span_col(v.span()),
+                    "expected `reference: [x_d1(t), ..]`",
+                )),
+                Err(e) => errs.push(err_at(file, line, span_col(e.span), e.message)),
+            },
+            Some("let") => {
+                let (name, rest) = match (tokens.get(1), tokens.get(2)) {
+                    (Some(TokenTree::Ident(id)), Some(TokenTree::Punct(p)))
+                        if p.as_char() == '=' =>
+                    {
+                        (id.to_string(), &tokens[3..])
+                    }
+                    _ => {
+                        errs.push(err_at(
+                            file,
+                            line,
+                            span_col(tokens[0].span()),
+                            "expected `let NAME = expr`",
+                        ));
+                        continue;
+                    }
+                };
+                match parse_expr(rest, eol) {
+                    Ok(e) => out.lines.push(HandLine {
+                        line,
+                        kind: HandKind::Let(name, e),
+                    }),
+                    Err(e) => errs.push(err_at(file, line, span_col(e.span), e.message)),
+                }
+            }
+            _ => {
+                let Some((lhs, rhs)) = split_eq(&tokens) else {
+                    errs.push(err_at(
+                        file,
+                        line,
+                        span_col(tokens[0].span()),
+                        "expected an equation `lhs = rhs`",
+                    ));
+                    continue;
+                };
+                if let [TokenTree::Ident(id)] = lhs.as_slice() {
+                    let name = id.to_string();
+                    if ["M", "C", "G", "A", "B"].contains(&name.as_str()) {
+                        match parse_value(&rhs, id.span()) {
+                            Ok(v) => out.lines.push(HandLine {
+                                line,
+                                kind: HandKind::Matrix(name, v, id.span()),
+                            }),
+                            Err(e) => errs.push(err_at(file, line, span_col(e.span), e.message)),
+                        }
+                        continue;
+                    }
+                    if let Some(k) = name.strip_prefix('u').and_then(|k| k.parse::<usize>().ok()) {
+                        match parse_expr(&rhs, eol) {
+                            Ok(e) => out.lines.push(HandLine {
+                                line,
+                                kind: HandKind::Control(k, e),
+                            }),
+                            Err(e) => errs.push(err_at(file, line, span_col(e.span), e.message)),
+                        }
+                        continue;
+                    }
+                }
+                let l = parse_expr(&lhs, eol);
+                let r = parse_expr(&rhs, eol);
+                match (l, r) {
+                    (Ok(l), Ok(r)) => out.lines.push(HandLine {
+                        line,
+                        kind: HandKind::Riccati(l, r),
+                    }),
+                    (Err(e), _) | (_, Err(e)) => {
+                        errs.push(err_at(file, line, span_col(e.span), e.message))
+                    }
+                }
+            }
+        }
+    }
+    if errs.is_empty() {
+        Ok(out)
+    } else {
+        Err(errs)
+    }
+}
+
+/// `S14` → (0, 3); `S1_10` → (0, 9); 1-based in the text.
+fn s_index(name: &str, prefix: &str) -> Option<(usize, usize)> {
+    let rest = name.strip_prefix(prefix)?;
+    let (i, j) = if let Some((a, b)) = rest.split_once('_') {
+        (a.parse().ok()?, b.parse().ok()?)
+    } else if rest.len() == 2 && rest.chars().all(|c| c.is_ascii_digit()) {
+        (rest[..1].parse().ok()?, rest[1..].parse().ok()?)
+    } else {
+        return None;
+    };
+    Some((i, j))
+}
+
+struct Resolver<'a> {
+    file: &'a str,
+    line: usize,
+    lets: &'a HashMap<String, Id>,
+    known: &'a HashMap<String, Id>,
+    s: &'a [Id],
+    state: usize,
+    unknown: Option<Sym>,
+}
+
+impl Resolver<'_> {
+    fn lower(&mut self, ctx: &mut Ctx, e: &Expr) -> Result<Id, String> {
+        Ok(match e {
+            Expr::Num(r, _) => ctx.num(*r),
+            Expr::Ident(id) => {
+                let name = id.to_string();
+                let col = span_col(id.span());
+                if let Some(&v) = self.lets.get(&name).or_else(|| self.known.get(&name)) {
+                    return Ok(v);
+                }
+                if name == "t" {
+                    return Ok(ctx.named("t"));
+                }
+                for (prefix, is_unknown) in [("dS", true), ("S", false)] {
+                    if let Some((i, j)) = s_index(&name, prefix) {
+                        if i < 1 || j < 1 || i > self.state || j > self.state {
+                            return Err(err_at(
+                                self.file,
+                                self.line,
+                                col,
+                                format!(
+                                    "there is no entry `{name}`: S is {n}×{n} for this model (indices 1..={n})",
+                                    n = self.state
+                                ),
+                            ));
+                        }
+                        let k = packed_index(i - 1, j - 1, self.state);
+                        if !is_unknown {
+                            return Ok(self.s[k]);
+                        }
+                        let sym = ctx.symbol(&format!("dS{k}"));
+                        if self.unknown.is_some_and(|u| u != sym) {
+                            return Err(err_at(
+                                self.file,
+                                self.line,
+                                col,
+                                "a Riccati equation must contain exactly one dSij",
+                            ));
+                        }
+                        self.unknown = Some(sym);
+                        return Ok(ctx.var(sym));
+                    }
+                }
+                return Err(err_at(
+                    self.file,
+                    self.line,
+                    col,
+                    format!("unknown symbol `{name}`: expected a joint, a velocity, a parameter, Sij, t or a `let` name"),
+                ));
+            }
+            Expr::Neg(a, _) => {
+                let a = self.lower(ctx, a)?;
+                ctx.neg(a)
+            }
+            Expr::Bin(op, a, b, span) => {
+                let a = self.lower(ctx, a)?;
+                let b = self.lower(ctx, b)?;
+                match op {
+                    '+' => ctx.add2(a, b),
+                    '-' => ctx.sub(a, b),
+                    '*' => ctx.mul2(a, b),
+                    _ => {
+                        if ctx.is_zero(b) {
+                            return Err(err_at(
+                                self.file,
+                                self.line,
+                                span_col(*span),
+                                "division by zero",
+                            ));
+                        }
+                        ctx.div(a, b)
+                    }
+                }
+            }
+            Expr::Pow(a, k, _) => {
+                let a = self.lower(ctx, a)?;
+                ctx.pow(a, *k)
+            }
+            Expr::Call(f, a, _) => {
+                let a = self.lower(ctx, a)?;
+                ctx.func(*f, a)
+            }
+        })
+    }
+}
+
+fn exact_default(v: f64) -> Rational {
+    Rational::parse_decimal(&format!("{v:?}")).unwrap_or(Rational::ZERO)
+}
+
+/// Additive terms of an expression (a single term unless it is a sum).
+fn terms(ctx: &mut Ctx, e: Id) -> Vec<Id> {
+    match ctx.node(e).clone() {
+        Node::Add(c, ts) => {
+            let mut out = vec![ctx.num(c)];
+            for (t, w) in ts.iter() {
+                out.push(ctx.scale(*t, *w));
+            }
+            out
+        }
+        _ => vec![e],
+    }
+}
+
+/// Max errors of `a` vs `b` over the samples: (relative, relative to term magnitudes).
+fn errors(ctx: &mut Ctx, a: Id, b: Id, envs: &[Vec<f64>]) -> (f64, f64) {
+    let ta = terms(ctx, a);
+    let tb = terms(ctx, b);
+    let mut outs = vec![a, b];
+    outs.extend(&ta);
+    outs.extend(&tb);
+    let ev = Evaluator::new(ctx, &outs);
+    let (mut rel, mut term) = (0.0f64, 0.0f64);
+    for env in envs {
+        let v = ev.eval(env);
+        let d = (v[0] - v[1]).abs();
+        if d == 0.0 {
+            continue;
+        }
+        let sa: f64 = v[2..2 + ta.len()].iter().map(|x| x.abs()).sum();
+        let sb: f64 = v[2 + ta.len()..].iter().map(|x| x.abs()).sum();
+        rel = rel.max(d / v[0].abs().max(v[1].abs()).max(f64::MIN_POSITIVE));
+        term = term.max(d / sa.max(sb).max(f64::MIN_POSITIVE));
+        if !d.is_finite() {
+            rel = f64::INFINITY;
+            term = f64::INFINITY;
+        }
+    }
+    (rel, term)
+}
+
+/// Coefficients of 1, S_k and S_k·S_l in `e` (degree ≤ 2 in S).
+fn coefficients(ctx: &mut Ctx, e: Id, s: &[Id], names: &[String]) -> Vec<(String, Id)> {
+    let syms: Vec<Sym> = s
+        .iter()
+        .map(|&id| match ctx.node(id) {
+            Node::Sym(x) => *x,
+            _ => unreachable!(),
+        })
+        .collect();
+    let zero = ctx.int(0);
+    let at_zero: HashMap<Sym, Id> = syms.iter().map(|&x| (x, zero)).collect();
+    let mut out = Vec::new();
+    let c0 = ctx.substitute(e, &at_zero);
+    out.push(("1".to_string(), c0));
+    let half = Rational::new(1, 2).expect("1/2");
+    for k in 0..syms.len() {
+        let dk = ctx.diff(e, syms[k]);
+        let ck = ctx.substitute(dk, &at_zero);
+        out.push((names[k].clone(), ck));
+        for l in k..syms.len() {
+            let dkl = ctx.diff(dk, syms[l]);
+            let c = if k == l { ctx.scale(dkl, half) } else { dkl };
+            let c = ctx.substitute(c, &at_zero);
+            out.push((format!("{}·{}", names[k], names[l]), c));
+        }
+    }
+    out
+}
+
+/// Runs the comparison of `hand_path` against `model` (validated model text).
+pub fn compare(
+    mut model: Model,
+    hand_text: &str,
+    hand_label: &str,
+) -> Result<Comparison, TaskError> {
+    let parsed =
+        parse_hand(hand_text, hand_label).map_err(|e| TaskError::BadInput(e.join("\n")))?;
+    match &parsed.model {
+        Some((name, line)) if *name != model.name => {
+            return Err(TaskError::BadInput(err_at(
+                hand_label,
+                *line,
+                1,
+                format!("this file derives `{name}`, not `{}`", model.name),
+            )))
+        }
+        None => {
+            return Err(TaskError::BadInput(err_at(
+                hand_label,
+                1,
+                1,
+                "missing `model: NAME` line",
+            )))
+        }
+        _ => {}
+    }
+    let sys = System::build(&mut model);
+    let n = model.dof();
+    let ns = 2 * n;
+    let ctx = &mut model.ctx;
+
+    // Generated side: parameters and weights by their exact defaults.
+    let mut subst: HashMap<Sym, Id> = HashMap::new();
+    let sym_of = |ctx: &Ctx, id: Id| match ctx.node(id) {
+        Node::Sym(s) => Some(*s),
+        _ => None,
+    };
+    for (i, (_, v)) in model.params.iter().enumerate() {
+        let c = ctx.num(exact_default(*v));
+        if let Some(s) = sym_of(ctx, model.p[i]) {
+            subst.insert(s, c);
+        }
+    }
+    for (ids, w) in [
+        (&sys.q_weight, &model.q_weight),
+        (&sys.r_weight, &model.r_weight),
+    ] {
+        let dense = w.dense();
+        for (i, row) in ids.iter().enumerate() {
+            for (j, &id) in row.iter().enumerate() {
+                if let Some(s) = sym_of(ctx, id) {
+                    let c = ctx.num(exact_default(dense[i][j]));
+                    subst.insert(s, c);
+                }
+            }
+        }
+    }
+    let mut known: HashMap<String, Id> = HashMap::new();
+    for (i, j) in model.joints.iter().enumerate() {
+        known.insert(j.clone(), model.q[i]);
+        known.insert(format!("d{j}"), model.dq[i]);
+    }
+    for (i, (name, _)) in model.params.iter().enumerate() {
+        known.insert(
+            name.clone(),
+            subst[&sym_of(ctx, model.p[i]).expect("param symbol")],
+        );
+    }
+
+    // Hand side.
+    let mut lets: HashMap<String, Id> = HashMap::new();
+    let mut errs = Vec::new();
+    let mut matrices: HashMap<String, (Vec<Vec<Id>>, usize)> = HashMap::new();
+    let mut riccati: HashMap<usize, (Id, usize)> = HashMap::new();
+    let mut controls: HashMap<usize, (Id, usize)> = HashMap::new();
+    let mut reference_ids = Vec::new();
+    if let Some((refs, line, span)) = &parsed.reference {
+        if refs.len() != ns {
+            errs.push(err_at(
+                hand_label,
+                *line,
+                span_col(*span),
+                format!("reference must have {ns} entries (x_d of the {ns} states)"),
+            ));
+        }
+        for e in refs {
+            let mut r = Resolver {
+                file: hand_label,
+                line: *line,
+                lets: &lets,
+                known: &known,
+                s: &sys.s_packed,
+                state: ns,
+                unknown: None,
+            };
+            match r.lower(ctx, e) {
+                Ok(id) => reference_ids.push(id),
+                Err(e) => errs.push(e),
+            }
+        }
+    }
+    for hl in &parsed.lines {
+        let mut r = Resolver {
+            file: hand_label,
+            line: hl.line,
+            lets: &lets,
+            known: &known,
+            s: &sys.s_packed,
+            state: ns,
+            unknown: None,
+        };
+        match &hl.kind {
+            HandKind::Let(name, e) => match r.lower(ctx, e) {
+                Ok(id) => {
+                    lets.insert(name.clone(), id);
+                }
+                Err(e) => errs.push(e),
+            },
+            HandKind::Matrix(name, v, span) => {
+                let (rows, cols) = match name.as_str() {
+                    "M" | "C" => (n, n),
+                    "G" => (n, 0),
+                    "A" => (ns, ns),
+                    _ => (ns, n),
+                };
+                let shape_err = |what: &str| {
+                    err_at(
+                        hand_label,
+                        hl.line,
+                        span_col(*span),
+                        format!("{name} must be {what} for this model"),
+                    )
+                };
+                let mut m = Vec::new();
+                let list = match v {
+                    Value::List(items, _) if items.len() == rows => items,
+                    _ => {
+                        errs.push(shape_err(&if cols == 0 {
+                            format!("a list of {rows}")
+                        } else {
+                            format!("{rows}×{cols}")
+                        }));
+                        continue;
+                    }
+                };
+                let mut bad = false;
+                for item in list {
+                    let row: Vec<&Expr> = match (item, cols) {
+                        (Value::Expr(e, _), 0) => vec![e],
+                        (Value::List(es, _), c) if c > 0 && es.len() == c => es
+                            .iter()
+                            .filter_map(|x| match x {
+                                Value::Expr(e, _) => Some(e),
+                                _ => None,
+                            })
+                            .collect(),
+                        _ => {
+                            bad = true;
+                            break;
+                        }
+                    };
+                    if row.len() != cols.max(1) {
+                        bad = true;
+                        break;
+                    }
+                    let mut ids = Vec::new();
+                    for e in row {
+                        match r.lower(ctx, e) {
+                            Ok(id) => ids.push(id),
+                            Err(e) => errs.push(e),
+                        }
+                    }
+                    m.push(ids);
+                }
+                if bad {
+                    errs.push(shape_err(&if cols == 0 {
+                        format!("a list of {rows}")
+                    } else {
+                        format!("{rows}×{cols}")
+                    }));
+                    continue;
+                }
+                if matrices.insert(name.clone(), (m, hl.line)).is_some() {
+                    errs.push(err_at(
+                        hand_label,
+                        hl.line,
+                        span_col(*span),
+                        format!("{name} is given twice"),
+                    ));
+                }
+            }
+            HandKind::Control(k, e) => {
+                if *k < 1 || *k > n {
+                    errs.push(err_at(
+                        hand_label,
+                        hl.line,
+                        1,
+                        format!("there is no input u{k}: this model has u1..u{n}"),
+                    ));
+                    continue;
+                }
+                match r.lower(ctx, e) {
+                    Ok(id) => {
+                        if controls.insert(k - 1, (id, hl.line)).is_some() {
+                            errs.push(err_at(
+                                hand_label,
+                                hl.line,
+                                1,
+                                format!("u{k} is given twice"),
+                            ));
+                        }
+                    }
+                    Err(e) => errs.push(e),
+                }
+            }
+            HandKind::Riccati(l, rhs) => {
+                let lo = r.lower(ctx, l);
+                let ro = r.lower(ctx, rhs);
+                let (lo, ro) = match (lo, ro) {
+                    (Ok(a), Ok(b)) => (a, b),
+                    (Err(e), _) | (_, Err(e)) => {
+                        errs.push(e);
+                        continue;
+                    }
+                };
+                let Some(unknown) = r.unknown else {
+                    errs.push(err_at(
+                        hand_label,
+                        hl.line,
+                        1,
+                        "an equation must define u1.., M, C, G, A, B or contain one dSij",
+                    ));
+                    continue;
+                };
+                let eq = ctx.sub(lo, ro);
+                let coef = ctx.diff(eq, unknown);
+                let Some(c) = ctx.as_const(coef).filter(|c| !c.is_zero()) else {
+                    errs.push(err_at(
+                        hand_label,
+                        hl.line,
+                        1,
+                        "dSij must appear linearly with a constant coefficient",
+                    ));
+                    continue;
+                };
+                let zero = ctx.int(0);
+                let rest = ctx.substitute(eq, &HashMap::from([(unknown, zero)]));
+                let neg = ctx.neg(rest);
+                let sdot = ctx.scale(neg, c.recip().expect("non-zero"));
+                let k: usize = ctx.symbol_name(unknown)[2..].parse().expect("dS index");
+                if riccati.insert(k, (sdot, hl.line)).is_some() {
+                    errs.push(err_at(hand_label, hl.line, 1, "this dSij is given twice"));
+                }
+            }
+        }
+    }
+    let end = hand_text.lines().count().max(1);
+    // Missing entries are reported only when every line was understood, so a
+    // mistake in a line does not also read as its entry missing.
+    let complete = errs.is_empty();
+    for i in 0..ns {
+        for j in i..ns {
+            let k = packed_index(i, j, ns);
+            if complete && !riccati.contains_key(&k) {
+                errs.push(err_at(
+                    hand_label,
+                    end,
+                    1,
+                    format!(
+                        "missing entry: no equation for dS{}",
+                        &names::s(i, j, ns)[1..]
+                    ),
+                ));
+            }
+        }
+    }
+    for k in 0..n {
+        if complete && !controls.contains_key(&k) {
+            errs.push(err_at(
+                hand_label,
+                end,
+                1,
+                format!("missing entry: no equation for u{}", k + 1),
+            ));
+        }
+    }
+    if !controls.is_empty() && reference_ids.is_empty() && parsed.reference.is_none() {
+        errs.push(err_at(
+            hand_label,
+            end,
+            1,
+            "u needs the reference trajectory: add `reference: [..]`",
+        ));
+    }
+    if let Some(f) = ctx.take_fault() {
+        errs.push(err_at(hand_label, end, 1, f));
+    }
+    if !errs.is_empty() {
+        return Err(TaskError::BadInput(errs.join("\n")));
+    }
+
+    // Generated side, numeric; x_ref = reference(t).
+    for (i, &id) in sys.x_ref.iter().enumerate() {
+        if let (Some(s), Some(&r)) = (sym_of(ctx, id), reference_ids.get(i)) {
+            subst.insert(s, r);
+        }
+    }
+    let gen = |ctx: &mut Ctx, e: Id| {
+        let e = ctx.substitute(e, &subst);
+        ctx.strip_shares(e)
+    };
+    let mut entries: Vec<(String, Id, Id, bool)> = Vec::new();
+    let order = [
+        ("M", &model.mass),
+        ("C", &model.coriolis),
+        ("A", &sys.a),
+        ("B", &sys.b),
+    ];
+    for (name, m) in [order[0], order[1]] {
+        if let Some((h, _)) = matrices.get(name) {
+            for i in 0..n {
+                for j in 0..n {
+                    entries.push((
+                        format!("{name}{}{}", i + 1, j + 1),
+                        gen(ctx, m[i][j]),
+                        h[i][j],
+                        false,
+                    ));
+                }
+            }
+        }
+    }
+    if let Some((h, _)) = matrices.get("G") {
+        for (i, row) in h.iter().enumerate() {
+            entries.push((
+                format!("G{}", i + 1),
+                gen(ctx, model.gravity[i]),
+                row[0],
+                false,
+            ));
+        }
+    }
+    for (name, m) in [order[2], order[3]] {
+        if let Some((h, _)) = matrices.get(name) {
+            for (i, row) in m.iter().enumerate() {
+                for (j, &e) in row.iter().enumerate() {
+                    entries.push((
+                        format!("{name}{}{}", i + 1, j + 1),
+                        gen(ctx, e),
+                        h[i][j],
+                        false,
+                    ));
+                }
+            }
+        }
+    }
+    for i in 0..ns {
+        for j in i..ns {
+            let k = packed_index(i, j, ns);
+            let label = format!("dS{}", &names::s(i, j, ns)[1..]);
+            entries.push((label, gen(ctx, sys.riccati[k]), riccati[&k].0, true));
+        }
+    }
+    for k in 0..n {
+        entries.push((
+            format!("u{}", k + 1),
+            gen(ctx, sys.control[k]),
+            controls[&k].0,
+            true,
+        ));
+    }
+
+    // Sample states.
+    let mut seed = 0x2545_F491_4F6C_DD1Du64;
+    let mut uniform = |lo: f64, hi: f64| {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        lo + (hi - lo) * ((seed >> 11) as f64 / (1u64 << 53) as f64)
+    };
+    let t_sym = ctx.symbol("t");
+    let s_syms: Vec<Sym> = sys
+        .s_packed
+        .iter()
+        .map(|&id| sym_of(ctx, id).expect("S symbol"))
+        .collect();
+    let q_syms: Vec<Sym> = model
+        .q
+        .iter()
+        .map(|&id| sym_of(ctx, id).expect("q"))
+        .collect();
+    let dq_syms: Vec<Sym> = model
+        .dq
+        .iter()
+        .map(|&id| sym_of(ctx, id).expect("dq"))
+        .collect();
+    let envs: Vec<Vec<f64>> = (0..SAMPLES)
+        .map(|_| {
+            let mut env = vec![f64::NAN; ctx.symbol_count()];
+            for s in &q_syms {
+                env[s.index()] = uniform(0.1, 2.5);
+            }
+            for s in &dq_syms {
+                env[s.index()] = uniform(-2.0, 2.0);
+            }
+            for s in &s_syms {
+                env[s.index()] = uniform(-1.0, 1.0);
+            }
+            env[t_sym.index()] = uniform(0.0, 20.0);
+            env
+        })
+        .collect();
+    let s_names: Vec<String> = (0..ns)
+        .flat_map(|i| (i..ns).map(move |j| names::s(i, j, ns)))
+        .collect();
+    let mut rows = Vec::new();
+    for (entry, g, h, poly) in entries {
+        let (rel, term) = errors(ctx, g, h, &envs);
+        let mut verdict = Verdict::of(term);
+        let mut monomials = Vec::new();
+        if poly {
+            // Ṡ and u are polynomials in S: the verdict is the worst of their
+            // coefficients', so a wrong small term cannot hide behind large ones.
+            let cg = coefficients(ctx, g, &sys.s_packed, &s_names);
+            let ch = coefficients(ctx, h, &sys.s_packed, &s_names);
+            let mut worst = Verdict::Exact;
+            for ((mono, a), (_, b)) in cg.into_iter().zip(ch) {
+                if a == b {
+                    continue;
+                }
+                let (_, e) = errors(ctx, a, b, &envs);
+                let v = Verdict::of(e);
+                worst = worst.max(v);
+                if v == Verdict::Mismatch {
+                    monomials.push(MonomialDiff {
+                        monomial: mono,
+                        generated: ctx.display_decimal(a),
+                        hand: ctx.display_decimal(b),
+                    });
+                }
+            }
+            verdict = verdict.max(worst);
+        }
+        rows.push(Row {
+            entry,
+            rel_error: rel,
+            term_error: term,
+            verdict,
+            generated: ctx.display_decimal(g),
+            hand: ctx.display_decimal(h),
+            monomials,
+        });
+    }
+    Ok(Comparison {
+        model: model.name.clone(),
+        hand_file: hand_label.to_string(),
+        rows,
+    })
+}
+
+impl Comparison {
+    /// The report: a markdown table, then every mismatch in detail.
+    pub fn render(&self) -> String {
+        let mut s = String::new();
+        let count = |v: Verdict| self.rows.iter().filter(|r| r.verdict == v).count();
+        let _ = writeln!(
+            s,
+            "# {}: generated equations vs {}\n",
+            self.model, self.hand_file
+        );
+        let _ = writeln!(
+            s,
+            "{} entries: {} exact, {} rounding, {} MISMATCH. Errors are maxima over {SAMPLES} random states \
+             (q ∈ [0.1, 2.5], q̇ ∈ [-2, 2], S ∈ [-1, 1], t ∈ [0, 20]); the verdict uses the error relative to \
+             the sum of the magnitudes of the entry's terms (exact ≤ 1e-12, rounding ≤ 1e-2), for Ṡ and u \
+             coefficient by coefficient in the entries of S (the worst coefficient decides).\n",
+            self.rows.len(),
+            count(Verdict::Exact),
+            count(Verdict::Rounding),
+            count(Verdict::Mismatch)
+        );
+        let _ = writeln!(
+            s,
+            "| entry | max rel error | max error / Σ\\|terms\\| | verdict |"
+        );
+        let _ = writeln!(s, "|---|---|---|---|");
+        for r in &self.rows {
+            let _ = writeln!(
+                s,
+                "| {} | {:.2e} | {:.2e} | {} |",
+                r.entry,
+                r.rel_error,
+                r.term_error,
+                r.verdict.word()
+            );
+        }
+        let loose: Vec<&Row> = self
+            .rows
+            .iter()
+            .filter(|r| r.verdict == Verdict::Rounding && r.term_error > 2e-3)
+            .collect();
+        if !loose.is_empty() {
+            let _ = writeln!(
+                s,
+                "\nNote: printed constants with 3 or more significant digits explain relative errors up to about 2e-3; \
+                 these `rounding` entries exceed that and may hide a misprinted constant: {}.",
+                loose
+                    .iter()
+                    .map(|r| format!("{} ({:.1e})", r.entry, r.term_error))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+        let mismatches: Vec<&Row> = self
+            .rows
+            .iter()
+            .filter(|r| r.verdict == Verdict::Mismatch)
+            .collect();
+        if !mismatches.is_empty() {
+            let _ = writeln!(s, "\n## Mismatches\n");
+        }
+        for r in mismatches {
+            let _ = writeln!(s, "### {}\n", r.entry);
+            if r.monomials.is_empty() {
+                let _ = writeln!(
+                    s,
+                    "- generated: `{}`\n- hand:      `{}`\n",
+                    r.generated, r.hand
+                );
+            } else {
+                let _ = writeln!(
+                    s,
+                    "| monomial | generated coefficient | hand-derived coefficient |"
+                );
+                let _ = writeln!(s, "|---|---|---|");
+                for m in &r.monomials {
+                    let _ = writeln!(s, "| {} | `{}` | `{}` |", m.monomial, m.generated, m.hand);
+                }
+                let _ = writeln!(s);
+            }
+        }
+        s
+    }
+
+    /// `entry verdict` lines (the snapshot format).
+    pub fn verdicts(&self) -> String {
+        self.rows
+            .iter()
+            .map(|r| format!("{} {}\n", r.entry, r.verdict.word()))
+            .collect()
+    }
+}
+
+/// Loads model `name` from arm-models and compares it with `hand` (default
+/// `arm-models/hand/<name>.hand`), writing `target/compare/<name>.md`.
+pub fn compare_model(name: &str, hand: Option<&Path>) -> Result<Comparison, TaskError> {
+    let root = crate::workspace_root();
+    let mut found = None;
+    for file in crate::model_files(&root)? {
+        let text = std::fs::read_to_string(&file)
+            .map_err(|e| TaskError::Other(format!("{}: {e}", file.display())))?;
+        let label = file
+            .strip_prefix(&root)
+            .unwrap_or(&file)
+            .display()
+            .to_string();
+        let models = riccati_core::models_from_file(&text)
+            .map_err(|e| TaskError::BadInput(e.render(&label)))?;
+        if let Some(m) = models.into_iter().find(|m| m.name == name) {
+            found = Some(m);
+            break;
+        }
+    }
+    let model = found
+        .ok_or_else(|| TaskError::Other(format!("no model named `{name}` in arm-models/src")))?;
+    let default_hand = root.join("arm-models/hand").join(format!("{name}.hand"));
+    let hand_path = hand.map(Path::to_path_buf).unwrap_or(default_hand);
+    let hand_text = std::fs::read_to_string(&hand_path)
+        .map_err(|e| TaskError::Other(format!("{}: {e}", hand_path.display())))?;
+    let label = hand_path
+        .strip_prefix(&root)
+        .unwrap_or(&hand_path)
+        .display()
+        .to_string();
+    let cmp = compare(model, &hand_text, &label)?;
+    let out = root.join("target/compare");
+    crate::write_atomic(&out.join(format!("{name}.md")), &cmp.render())?;
+    Ok(cmp)
+}
