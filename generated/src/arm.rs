@@ -111,6 +111,42 @@ pub struct ArmInfo {
     pub dof: usize,
     /// [`Arm::eval`] with `Params::default()`.
     pub eval_default: fn(Function, &Inputs<'_>) -> Option<Vec<f64>>,
+    /// The default Q and R as dense row-major matrices.
+    pub weights_default: fn() -> (Vec<f64>, Vec<f64>),
+}
+
+/// A weight field of `Params` (diagonal `[f64; N]` or full `[[f64; N]; N]`) as a dense row-major matrix.
+pub trait DenseWeight {
+    /// Row-major N×N entries.
+    fn dense(&self) -> Vec<f64>;
+}
+
+impl<const N: usize> DenseWeight for [f64; N] {
+    fn dense(&self) -> Vec<f64> {
+        let mut m = vec![0.0; N * N];
+        for i in 0..N {
+            m[i * N + i] = self[i];
+        }
+        m
+    }
+}
+
+impl<const N: usize> DenseWeight for [[f64; N]; N] {
+    fn dense(&self) -> Vec<f64> {
+        // the upper triangle is what the generated code reads
+        let mut m = vec![0.0; N * N];
+        for i in 0..N {
+            for j in 0..N {
+                m[i * N + j] = self[i.min(j)][i.max(j)];
+            }
+        }
+        m
+    }
+}
+
+/// The default weights of a module's `Params`, dense.
+pub fn default_weights<Q: DenseWeight, R: DenseWeight>(q: &Q, r: &R) -> (Vec<f64>, Vec<f64>) {
+    (q.dense(), r.dense())
 }
 
 /// Flattens a row-major matrix.

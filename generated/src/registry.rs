@@ -10,10 +10,18 @@ pub const ARMS: &[crate::arm::ArmInfo] = &[
         name: "cylindrical",
         dof: crate::cylindrical::DOF,
         eval_default: |f, i| <Cylindrical as crate::arm::Arm>::eval(&Default::default(), f, i),
+        weights_default: || {
+            let p = crate::cylindrical::Params::default();
+            crate::arm::default_weights(&p.q_weight, &p.r_weight)
+        },
     },
     crate::arm::ArmInfo {
         name: "planar2",
         dof: crate::planar2::DOF,
         eval_default: |f, i| <Planar2 as crate::arm::Arm>::eval(&Default::default(), f, i),
+        weights_default: || {
+            let p = crate::planar2::Params::default();
+            crate::arm::default_weights(&p.q_weight, &p.r_weight)
+        },
     },
 ];

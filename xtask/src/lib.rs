@@ -218,7 +218,7 @@ fn registry(all: &[Generated], out_dir: &Path) -> Generated {
         let ty = camel_case(m);
         text.push_str(&format!("crate::impl_arm!({ty}, {m});\n"));
         entries.push_str(&format!(
-            "    crate::arm::ArmInfo {{\n        name: \"{m}\",\n        dof: crate::{m}::DOF,\n        eval_default: |f, i| <{ty} as crate::arm::Arm>::eval(&Default::default(), f, i),\n    }},\n"
+            "    crate::arm::ArmInfo {{\n        name: \"{m}\",\n        dof: crate::{m}::DOF,\n        eval_default: |f, i| <{ty} as crate::arm::Arm>::eval(&Default::default(), f, i),\n        weights_default: || {{\n            let p = crate::{m}::Params::default();\n            crate::arm::default_weights(&p.q_weight, &p.r_weight)\n        }},\n    }},\n"
         ));
     }
     text.push_str(&format!(
@@ -408,4 +408,54 @@ pub fn verify(model: Option<&str>) -> Result<(), TaskError> {
         )));
     }
     Ok(())
+}
+
+fn cargo_run(bin: &str, args: &[String]) -> Result<(), TaskError> {
+    let root = workspace_root();
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let status = std::process::Command::new(&cargo)
+        .args([
+            "run",
+            "--quiet",
+            "--release",
+            "--package",
+            "simulate",
+            "--bin",
+            bin,
+            "--",
+        ])
+        .args(args)
+        .current_dir(&root)
+        .status()
+        .map_err(|e| TaskError::Other(format!("running {bin}: {e}")))?;
+    if status.success() {
+        Ok(())
+    } else {
+        Err(TaskError::Other(format!("`{bin}` failed")))
+    }
+}
+
+/// `cargo xtask reproduce`: checks the generated code is fresh, runs the
+/// hand-derived comparison and the CasADi verification, then the Section 5
+/// simulation, which writes `target/reproduce/report.md`.
+pub fn reproduce() -> Result<(), TaskError> {
+    let root = workspace_root();
+    generate_workspace(true)?;
+    println!("generated code is fresh");
+    let cmp = compare::compare_model("cylindrical", None)?;
+    let summary = cmp.render();
+    if let Some(line) = summary.lines().find(|l| l.contains(" entries: ")) {
+        println!(
+            "hand-derived comparison (target/compare/cylindrical.md): {}",
+            line.split(". Errors").next().unwrap_or(line)
+        );
+    }
+    verify(None)?;
+    let out = root.join("target/reproduce");
+    cargo_run("reproduce", &["--out".into(), out.display().to_string()])
+}
+
+/// `cargo xtask simulate ARGS`: one run of any model and controller.
+pub fn simulate(args: &[String]) -> Result<(), TaskError> {
+    cargo_run("simulate", args)
 }

@@ -7,6 +7,8 @@ use xtask::{generate_model_file, generate_workspace, TaskError};
 
 const USAGE: &str = "\
 usage:
+  cargo xtask reproduce                                 the paper's Section 5 experiment -> target/reproduce/report.md
+  cargo xtask simulate --model NAME --controller NAME [--t-end T] [--s0 care|identity] [--x0 ..] [--ref 'e1; e2; ..']
   cargo xtask test                                      run every test (what CI runs)
   cargo xtask verify [--model NAME]                     CasADi cross-check of the generated code
   cargo xtask compare NAME [--hand FILE]                generated equations vs a hand derivation
@@ -56,6 +58,8 @@ fn run(args: &[String]) -> Result<(), TaskError> {
             Ok(())
         }
         "test" => xtask::run_tests(),
+        "reproduce" => xtask::reproduce(),
+        "simulate" => xtask::simulate(&args[1..]),
         "compare" => {
             let (name, hand) = match args.get(1..).unwrap_or_default() {
                 [name] => (name, None),

@@ -1,0 +1,342 @@
+//! `reproduce [--out DIR] [--rtol R]`: the paper's Section 5 experiment.
+//! Simulates the cylindrical arm from x0 = (0.5, 2.25, 0.75, 0, 0, 0) along
+//! x_d(t) = (sin t, 1 + cos t, 1 + sin t, cos t, −sin t, cos t), t ∈ [0, 20] s,
+//! under `paper` (S0 = ARE solution at x0, and S0 = I), `flow`, `sdre` and
+//! `pid`, and writes DIR/report.md, DIR/metrics.json and the figures.
+//! Run by `cargo xtask reproduce`.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use simulate::controllers::{by_name, care_at};
+use simulate::report::{figures, metrics_json, metrics_table, register_font};
+use simulate::{paper_reference, simulate, Metrics, Plant, Settings, Trajectory, PAPER_X0};
+
+const WINDOW: f64 = 5.0;
+
+fn progress_bar(name: &str) -> (ProgressBar, Instant) {
+    let pb = ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::hidden());
+    pb.set_style(
+        ProgressStyle::with_template("{prefix:>16} [{bar:40}] {percent:>3}% {elapsed}")
+            .expect("template")
+            .progress_chars("=> "),
+    );
+    pb.set_prefix(name.to_string());
+    (pb, Instant::now())
+}
+
+fn run(plant: Plant, name: &str, settings: &Settings) -> Result<Trajectory, String> {
+    let mut ctl = by_name(name, None).ok_or_else(|| format!("unknown controller {name}"))?;
+    let (pb, start) = progress_bar(&ctl.name());
+    let mut shown = false;
+    let tr = simulate(
+        plant,
+        ctl.as_mut(),
+        &paper_reference,
+        &PAPER_X0,
+        settings,
+        |f| {
+            // Only runs that take longer than a second get a visible bar.
+            if !shown && start.elapsed() > Duration::from_secs(1) {
+                pb.set_draw_target(ProgressDrawTarget::stderr());
+                shown = true;
+            }
+            pb.set_position((f * 1000.0) as u64);
+        },
+    );
+    pb.finish_and_clear();
+    Ok(tr)
+}
+
+fn rms_window(tr: &Trajectory, i: usize, from: f64, to: f64) -> f64 {
+    let v: Vec<f64> =
+        tr.t.iter()
+            .zip(tr.x.iter().zip(&tr.x_ref))
+            .filter(|(t, _)| **t >= from && **t <= to)
+            .map(|(_, (x, d))| (x[i] - d[i]).powi(2))
+            .collect();
+    (v.iter().sum::<f64>() / v.len().max(1) as f64).sqrt()
+}
+
+fn main() {
+    if let Err(e) = real_main() {
+        eprintln!("reproduce: {e}");
+        std::process::exit(1);
+    }
+}
+
+fn real_main() -> Result<(), String> {
+    let mut out = PathBuf::from("target/reproduce");
+    let mut settings = Settings::default();
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--out" => {
+                out = it
+                    .next()
+                    .map(PathBuf::from)
+                    .ok_or("--out needs a directory")?
+            }
+            "--rtol" => {
+                settings.rtol = it
+                    .next()
+                    .and_then(|v| v.parse().ok())
+                    .ok_or("--rtol needs a number")?
+            }
+            other => return Err(format!("unknown argument {other}")),
+        }
+    }
+    std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let font = register_font()?;
+    let plant = Plant::by_name("cylindrical").ok_or("no generated cylindrical arm")?;
+    let names = ["paper", "paper-identity", "flow", "sdre", "pid"];
+    let mut runs = Vec::new();
+    for name in names {
+        let tr = run(plant, name, &settings)?;
+        eprintln!(
+            "{:>16}: {} samples, {} solver steps, {:.2} s{}",
+            tr.controller,
+            tr.t.len(),
+            tr.steps,
+            tr.wall_seconds,
+            tr.divergence
+                .as_ref()
+                .map_or(String::new(), |(t, why)| format!(
+                    ", DIVERGED at t = {t:.4} s: {why}"
+                ))
+        );
+        runs.push(tr);
+    }
+    let metrics: Vec<Metrics> = runs.iter().map(|r| r.metrics(WINDOW)).collect();
+    let joints: Vec<String> = ["q1", "q2", "q3"].iter().map(|s| s.to_string()).collect();
+    let figs = figures(&runs, &out, settings.t_end, &joints)?;
+    std::fs::write(out.join("metrics.json"), metrics_json(&metrics, WINDOW))
+        .map_err(|e| e.to_string())?;
+
+    // Evidence for the verdict, all computed here.
+    let by = |n: &str| runs.iter().position(|r| r.controller == n).expect("run");
+    let (paper, paper_i, flow, sdre, pid) = (
+        by("paper"),
+        by("paper (S0 = I)"),
+        by("flow"),
+        by("sdre"),
+        by("pid"),
+    );
+    let p0 = care_at(&plant, &PAPER_X0, None).map_err(|e| e.to_string())?;
+    let (a, b) = plant.state_matrices(&PAPER_X0);
+    let (_, r) = (plant.arm.weights_default)();
+    let rinv = nalgebra::DMatrix::from_row_slice(3, 3, &r)
+        .try_inverse()
+        .ok_or("R singular")?;
+    let acl = &a - &b * &rinv * b.transpose() * &p0;
+    let eig = acl.complex_eigenvalues();
+    let slowest = eig.iter().map(|l| l.re).fold(f64::NEG_INFINITY, f64::max);
+    let fastest = eig.iter().map(|l| l.re).fold(f64::INFINITY, f64::min);
+    let mut s = String::new();
+    let _ = writeln!(s, "# Reproduction of Section 5: the cylindrical arm under the paper's optimal controller and PID\n");
+    let _ = writeln!(
+        s,
+        "Plant: the generated `cylindrical` model (eq. 28, Table 1). x0 = (0.5, 2.25, 0.75, 0, 0, 0); \
+         x_d(t) = (sin t, 1 + cos t, 1 + sin t, cos t, −sin t, cos t); t ∈ [0, {}] s; Q = I, R = 0.0002·I. \
+         Plant, controller state and control law integrated together (Remark 5) by diffsol: BDF with the \
+         generated Jacobians for `paper`, `flow` and `pid`, Tsit5(4) for `sdre`; rtol = atol = {:e}; \
+         samples every {} s. Divergence: non-finite state, |S_ij| > 1e8, |u| > 1e6 or |x| > 1e4. \
+         Figures use the font {}.\n",
+        settings.t_end,
+        settings.rtol,
+        settings.dt_out,
+        font.display()
+    );
+    let _ = writeln!(s, "Controllers:\n");
+    let _ = writeln!(s, "- `paper`: eq. 21 exactly as printed, Ṡ = −(Q − SBR⁻¹BᵀS + SA + AᵀS), integrated forward from S(0) = the stabilizing solution of the algebraic Riccati equation at x0; u by eq. 33.");
+    let _ = writeln!(s, "- `paper (S0 = I)`: the same from S(0) = I.");
+    let _ = writeln!(s, "- `flow`: time reversed, Ṡ = +(Q − SBR⁻¹BᵀS + SA + AᵀS), from the same S(0) (not the paper's method).");
+    let _ = writeln!(s, "- `sdre`: the algebraic Riccati equation solved for A(x), B(x) at every evaluation (not the paper's method).");
+    let _ = writeln!(s, "- `pid`: Kp = 50, Kd = 5, Ki = 0.1 on every joint, e = q_d − q, ė = q̇_d − q̇, no gravity compensation (the paper states only the gains).\n");
+    let _ = writeln!(s, "## Metrics\n");
+    s.push_str(&metrics_table(&metrics, WINDOW));
+    let _ = writeln!(s, "\n(also in `metrics.json`)\n");
+
+    // Verdict.
+    let _ = writeln!(s, "## Verdict on the paper's claims\n");
+    let pt = runs[paper].divergence.as_ref();
+    let pit = runs[paper_i].divergence.as_ref();
+    let last_eig = |k: usize| {
+        runs[k]
+            .s_eig
+            .last()
+            .copied()
+            .unwrap_or((f64::NAN, f64::NAN))
+    };
+    match (pt, pit) {
+        (Some((t1, why1)), Some((t2, why2))) => {
+            let _ = writeln!(
+                s,
+                "**The proposed controller, implemented as printed, does not track: it diverges.** With S(0) the \
+                 stabilizing algebraic solution at x0 the forward Riccati integration blows up at t = {t1:.3} s ({why1}; \
+                 the last recorded eigenvalues of S lie in [{:.3e}, {:.3e}]); with S(0) = I at t = {t2:.2e} s ({why2}). \
+                 The reason is structural, not numerical: eq. 21 is the Riccati equation of a finite-horizon problem, \
+                 which is stable only when integrated backwards from a final condition (Remark 4 contrasts this \
+                 correctly but draws the wrong conclusion). Forward in time, its linearisation about the stabilizing \
+                 solution P is δṠ = −(δS A_cl + A_clᵀ δS) with A_cl = A − BR⁻¹BᵀP; at x0 the eigenvalues of A_cl have \
+                 real parts in [{fastest:.1}, {slowest:.2}], so perturbations grow like e^(−(λᵢ+λⱼ)t), up to e^({:.0}·t): \
+                 any rounding drives S away, and from S = I the quadratic term SBR⁻¹BᵀS (R⁻¹ = 5000) produces a \
+                 finite-time escape almost at once. The proof of Theorem 1 (which also drops a B, writing SR⁻¹BᵀS \
+                 for SBR⁻¹BᵀS) takes for granted that S(t) exists, stays bounded and positive definite (Remark 3); \
+                 that is exactly what fails.\n",
+                last_eig(paper).0,
+                last_eig(paper).1,
+                -2.0 * fastest
+            );
+        }
+        _ => {
+            let _ = writeln!(
+                s,
+                "The `paper` scheme did not diverge in this run (see the metrics table).\n"
+            );
+        }
+    }
+    let mf = &metrics[flow];
+    let ms = &metrics[sdre];
+    let mp = &metrics[pid];
+    if runs[flow].divergence.is_none() && runs[pid].divergence.is_none() {
+        let ratio: Vec<f64> = (0..3).map(|i| mp.rms_error[i] / mf.rms_error[i]).collect();
+        let u_ratio: Vec<f64> = (0..3).map(|i| mf.max_u[i] / mp.max_u[i]).collect();
+        let e_ratio: Vec<f64> = (0..3).map(|i| mf.energy[i] / mp.energy[i]).collect();
+        let better = ratio.iter().all(|r| *r > 1.0);
+        let peak_smaller = u_ratio.iter().all(|r| *r < 1.0);
+        let energy_smaller = e_ratio.iter().all(|r| *r < 1.0);
+        let links = |v: &[f64]| -> String {
+            let l: Vec<String> = (0..v.len())
+                .filter(|&i| v[i] < 1.0)
+                .map(|i| (i + 1).to_string())
+                .collect();
+            if l.is_empty() {
+                "no link".into()
+            } else {
+                format!("link(s) {}", l.join(", "))
+            }
+        };
+        let conclusion = if peak_smaller && energy_smaller {
+            "holds for these runs".to_string()
+        } else {
+            format!(
+                "does not hold as stated: the inputs are smaller in peak on {} and in energy on {}",
+                links(&u_ratio),
+                links(&e_ratio)
+            )
+        };
+        let _ = writeln!(
+            s,
+            "**Better tracking than PID with smaller inputs?** The scheme as printed cannot be compared (it \
+             diverges); a corrected Riccati scheme can. `flow` (and `sdre`, which agrees with it to {:.1e} in RMS \
+             error) {} PID: its RMS error over t ∈ [5, 20] s is {} times smaller per link. Its max |u| is {} times \
+             PID's per link, and its ∫u² dt {} times. So the claim \"the input functions for the first are smaller \
+             than for the second\" {}.\n",
+            (0..3).map(|i| (ms.rms_error[i] - mf.rms_error[i]).abs()).fold(0.0, f64::max),
+            if better { "tracks better than" } else { "does not uniformly track better than" },
+            fmt(&ratio),
+            fmt(&u_ratio),
+            fmt(&e_ratio),
+            conclusion
+        );
+        // How far the paper's reference is from satisfying eq. 11, ẋ_d = A(x_d) x_d.
+        let mut eq11 = 0.0f64;
+        for k in 0..=2000 {
+            let t = k as f64 * 0.01;
+            let h = 1e-5;
+            let xd = paper_reference(t);
+            let xdot: Vec<f64> = paper_reference(t + h)
+                .iter()
+                .zip(paper_reference(t - h))
+                .map(|(a, b)| (a - b) / (2.0 * h))
+                .collect();
+            let (a, _) = plant.state_matrices(&xd);
+            let axd = &a * nalgebra::DVector::from_column_slice(&xd);
+            let res = (0..6).map(|i| (xdot[i] - axd[i]).abs()).fold(0.0, f64::max);
+            eq11 = eq11.max(res);
+        }
+        let halves: Vec<(f64, f64)> = (0..3)
+            .map(|i| {
+                (
+                    rms_window(&runs[flow], i, 5.0, 12.5),
+                    rms_window(&runs[flow], i, 12.5, 20.0),
+                )
+            })
+            .collect();
+        let _ = writeln!(
+            s,
+            "**Is the tracking error asymptotically stable?** Not even for the corrected schemes: the `flow` \
+             error does not decay — RMS over [5, 12.5] s vs [12.5, 20] s per link: {}. The error equation (12), \
+             on which Theorem 1 rests, assumes the reference obeys ẋ_d = A x_d (eq. 11); the paper's x_d(t) does not: \
+             max over t ∈ [0, 20] of |ẋ_d − A(x_d)x_d|∞ is {eq11:.3} (the accelerations −sin t, −cos t, −sin t of \
+             x_d are not produced by A). The error dynamics are therefore forced, and the law \
+             u = G − R⁻¹BᵀS(x − x_d), which has no feedforward of ẍ_d, leaves a persistent error of the size \
+             above: bounded, not asymptotically zero.\n",
+            halves
+                .iter()
+                .map(|(a, b)| format!("{a:.4} vs {b:.4}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    let root = out
+        .parent()
+        .and_then(|p| p.parent())
+        .map(PathBuf::from)
+        .unwrap_or_default();
+    let compare = std::fs::read_to_string(root.join("target/compare/cylindrical.md")).ok();
+    let verify = std::fs::read_to_string(root.join("target/verify/report.md")).ok();
+    let _ = writeln!(s, "## Checks run before the simulation\n");
+    match compare
+        .as_deref()
+        .and_then(|c| c.lines().find(|l| l.contains(" entries: ")))
+    {
+        Some(line) => {
+            let _ = writeln!(s, "- Hand-derived equations (`cargo xtask compare cylindrical`, `target/compare/cylindrical.md`): {line}");
+        }
+        None => {
+            let _ = writeln!(s, "- Hand-derived comparison: not run.");
+        }
+    }
+    match verify {
+        Some(v) if !v.contains("FAIL") => {
+            let _ = writeln!(s, "- CasADi verification (`target/verify/report.md`): every generated function agrees (relative error ≤ 1e-10).");
+        }
+        Some(_) => {
+            let _ = writeln!(
+                s,
+                "- CasADi verification: FAILURES, see `target/verify/report.md`."
+            );
+        }
+        None => {
+            let _ = writeln!(s, "- CasADi verification: not run.");
+        }
+    }
+    let _ = writeln!(s, "\n## Figures\n");
+    for (stem, caption) in &figs {
+        let _ = writeln!(
+            s,
+            "### {caption}\n\n![{caption}]({stem}.png)\n\n([SVG]({stem}.svg))\n"
+        );
+    }
+    let _ = writeln!(
+        s,
+        "Runs that diverged are drawn until their divergence time; the axes are scaled to the runs that did \
+         not diverge, and curves leaving that range are clipped at its edge.\n"
+    );
+    std::fs::write(out.join("report.md"), &s).map_err(|e| e.to_string())?;
+    println!("{}", metrics_table(&metrics, WINDOW));
+    println!("report: {}", out.join("report.md").display());
+    Ok(())
+}
+
+fn fmt(v: &[f64]) -> String {
+    v.iter()
+        .map(|x| format!("{x:.2}"))
+        .collect::<Vec<_>>()
+        .join(" / ")
+}

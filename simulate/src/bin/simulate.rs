@@ -1,0 +1,181 @@
+//! `simulate --model NAME --controller NAME [--t-end T] [--s0 care|identity]
+//! [--x0 v,v,..] [--ref "e1; e2; .."] [--rtol R] [--out DIR]`: one closed-loop
+//! run of any generated arm. The reference x_d(t) is given as one expression
+//! of `t` per state in the arm language (`sin(t)`, `1 + cos(t)`, `t^2/2`, …);
+//! by default it is the paper's for the cylindrical arm and
+//! q_d,i = 0.5 sin(t + i), q̇_d,i = 0.5 cos(t + i) otherwise. Writes the
+//! metrics table to stdout and the figures and `metrics.json` to DIR
+//! (default target/simulate/<model>-<controller>).
+
+use std::path::PathBuf;
+
+use proc_macro2::{Span, TokenStream, TokenTree};
+use riccati_core::expr::{Ctx, Evaluator, Id};
+use riccati_core::parse::{parse_expr, Expr};
+use simulate::controllers::{by_name, InitialS};
+use simulate::report::{figures, metrics_json, metrics_table, register_font};
+use simulate::{paper_reference, simulate, Plant, Settings, PAPER_X0};
+
+fn lower(ctx: &mut Ctx, e: &Expr) -> Result<Id, String> {
+    Ok(match e {
+        Expr::Num(r, _) => ctx.num(*r),
+        Expr::Ident(id) if id == "t" => ctx.named("t"),
+        Expr::Ident(id) => {
+            return Err(format!(
+                "unknown symbol `{id}` in the reference: only `t` is allowed"
+            ))
+        }
+        Expr::Neg(a, _) => {
+            let a = lower(ctx, a)?;
+            ctx.neg(a)
+        }
+        Expr::Bin(op, a, b, _) => {
+            let (a, b) = (lower(ctx, a)?, lower(ctx, b)?);
+            match op {
+                '+' => ctx.add2(a, b),
+                '-' => ctx.sub(a, b),
+                '*' => ctx.mul2(a, b),
+                _ => ctx.div(a, b),
+            }
+        }
+        Expr::Pow(a, k, _) => {
+            let a = lower(ctx, a)?;
+            ctx.pow(a, *k)
+        }
+        Expr::Call(f, a, _) => {
+            let a = lower(ctx, a)?;
+            ctx.func(*f, a)
+        }
+    })
+}
+
+/// A reference from `;`-separated expressions of t.
+fn reference_from(text: &str, ns: usize) -> Result<Box<dyn Fn(f64) -> Vec<f64>>, String> {
+    let mut ctx = Ctx::new();
+    let t = ctx.symbol("t");
+    let mut ids = Vec::new();
+    for (k, part) in text.split(';').enumerate() {
+        let ts: TokenStream = part
+            .parse()
+            .map_err(|e| format!("reference entry {}: {e}", k + 1))?;
+        let toks: Vec<TokenTree> = ts.into_iter().collect();
+        let e = parse_expr(&toks, Span::call_site())
+            .map_err(|e| format!("reference entry {}: {}", k + 1, e.message))?;
+        ids.push(lower(&mut ctx, &e).map_err(|e| format!("reference entry {}: {e}", k + 1))?);
+    }
+    if ids.len() != ns {
+        return Err(format!(
+            "the reference needs {ns} expressions (one per state), found {}",
+            ids.len()
+        ));
+    }
+    let ev = Evaluator::new(&ctx, &ids);
+    let slot = t.index();
+    Ok(Box::new(move |tv| {
+        let mut env = vec![0.0; slot + 1];
+        env[slot] = tv;
+        ev.eval(&env)
+    }))
+}
+
+fn main() {
+    if let Err(e) = real_main() {
+        eprintln!("simulate: {e}");
+        std::process::exit(2);
+    }
+}
+
+fn real_main() -> Result<(), String> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let (mut model, mut controller, mut s0, mut x0, mut reference, mut out) =
+        (None, None, None, None, None, None);
+    let mut settings = Settings::default();
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        let mut val = || it.next().cloned().ok_or(format!("{a} needs a value"));
+        match a.as_str() {
+            "--model" => model = Some(val()?),
+            "--controller" => controller = Some(val()?),
+            "--t-end" => settings.t_end = val()?.parse().map_err(|_| "--t-end needs a number")?,
+            "--rtol" => settings.rtol = val()?.parse().map_err(|_| "--rtol needs a number")?,
+            "--s0" => {
+                s0 = Some(match val()?.as_str() {
+                    "care" => InitialS::Care,
+                    "identity" => InitialS::Identity,
+                    other => {
+                        let v: Result<Vec<f64>, _> =
+                            other.split(',').map(|x| x.trim().parse::<f64>()).collect();
+                        InitialS::Given(
+                            v.map_err(|_| "--s0 is care, identity or packed numbers a,b,..")?,
+                        )
+                    }
+                })
+            }
+            "--x0" => {
+                let v: Result<Vec<f64>, _> =
+                    val()?.split(',').map(|x| x.trim().parse::<f64>()).collect();
+                x0 = Some(v.map_err(|_| "--x0 needs comma-separated numbers")?);
+            }
+            "--ref" => reference = Some(val()?),
+            "--out" => out = Some(PathBuf::from(val()?)),
+            other => return Err(format!("unknown argument `{other}`")),
+        }
+    }
+    let model = model.ok_or("--model NAME is required")?;
+    let controller = controller
+        .ok_or("--controller NAME is required (paper, paper-identity, flow, sdre, pid)")?;
+    let plant = Plant::by_name(&model).ok_or_else(|| {
+        let names: Vec<&str> = generated::registry::ARMS.iter().map(|a| a.name).collect();
+        format!("no generated arm `{model}`; have {}", names.join(", "))
+    })?;
+    let ns = plant.state();
+    let n = plant.dof();
+    let mut ctl = by_name(&controller, s0).ok_or(format!("unknown controller `{controller}`"))?;
+    let reference: Box<dyn Fn(f64) -> Vec<f64>> = match reference {
+        Some(text) => reference_from(&text, ns)?,
+        None if model == "cylindrical" => Box::new(paper_reference),
+        None => Box::new(move |t| {
+            (0..ns)
+                .map(|i| {
+                    if i < n {
+                        0.5 * (t + i as f64).sin()
+                    } else {
+                        0.5 * (t + (i - n) as f64).cos()
+                    }
+                })
+                .collect()
+        }),
+    };
+    let x0 = match x0 {
+        Some(v) if v.len() == ns => v,
+        Some(v) => return Err(format!("--x0 needs {ns} numbers, found {}", v.len())),
+        None if model == "cylindrical" => PAPER_X0.to_vec(),
+        None => vec![0.0; ns],
+    };
+    let tr = simulate(
+        plant,
+        ctl.as_mut(),
+        reference.as_ref(),
+        &x0,
+        &settings,
+        |_| {},
+    );
+    let from = (settings.t_end / 4.0).min(5.0);
+    let m = tr.metrics(from);
+    let out = out.unwrap_or_else(|| PathBuf::from(format!("target/simulate/{model}-{controller}")));
+    std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+    register_font()?;
+    let joints: Vec<String> = (1..=n).map(|i| format!("q{i}")).collect();
+    figures(std::slice::from_ref(&tr), &out, settings.t_end, &joints)?;
+    std::fs::write(
+        out.join("metrics.json"),
+        metrics_json(std::slice::from_ref(&m), from),
+    )
+    .map_err(|e| e.to_string())?;
+    print!("{}", metrics_table(std::slice::from_ref(&m), from));
+    if let Some((t, why)) = &tr.divergence {
+        println!("DIVERGED at t = {t:.6} s: {why}");
+    }
+    println!("figures and metrics.json in {}", out.display());
+    Ok(())
+}

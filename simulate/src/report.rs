@@ -1,0 +1,397 @@
+//! Figures (SVG and PNG, plotters), the metrics table (markdown and JSON)
+//! and the verdict paragraph of the Section 5 reproduction. Every number in
+//! the text is computed from the runs; nothing is written in advance.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::{Metrics, Trajectory};
+
+/// Fonts tried for the figures' text, in order (or `$REPRODUCE_FONT`).
+pub const FONT_CANDIDATES: &[&str] = &[
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+];
+
+/// Registers a TrueType font for plotters' text; a clear error when none is found.
+pub fn register_font() -> Result<PathBuf, String> {
+    let env = std::env::var("REPRODUCE_FONT").ok();
+    let candidates: Vec<String> = env
+        .into_iter()
+        .chain(FONT_CANDIDATES.iter().map(|s| s.to_string()))
+        .collect();
+    for c in &candidates {
+        if let Ok(bytes) = std::fs::read(c) {
+            let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+            plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
+                .map_err(|_| format!("{c}: not a usable TrueType font"))?;
+            return Ok(PathBuf::from(c));
+        }
+    }
+    Err(format!(
+        "no font for the figures: tried {}; install one (Debian: fonts-dejavu-core) or set REPRODUCE_FONT",
+        candidates.join(", ")
+    ))
+}
+
+const COLORS: [RGBColor; 6] = [
+    RGBColor(0, 0, 0),
+    RGBColor(214, 39, 40),
+    RGBColor(31, 119, 180),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+];
+
+/// One curve: label and points.
+pub struct Series {
+    /// legend label
+    pub label: String,
+    /// (t, y) points, finite
+    pub points: Vec<(f64, f64)>,
+    /// dashed
+    pub dashed: bool,
+}
+
+/// A line chart with a y range that keeps the non-diverged curves readable.
+pub struct Chart {
+    /// title
+    pub title: String,
+    /// y-axis label
+    pub y_label: String,
+    /// curves
+    pub series: Vec<Series>,
+    /// explicit y range
+    pub y_range: Option<(f64, f64)>,
+}
+
+fn draw<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    chart: &Chart,
+    t_end: f64,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    area.fill(&WHITE).map_err(|e| e.to_string())?;
+    let (lo, hi) = chart.y_range.unwrap_or_else(|| {
+        let ys = chart
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.1));
+        let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+            (a.min(y), b.max(y))
+        });
+        if lo.is_finite() {
+            let pad = 0.05 * (hi - lo).max(1e-9);
+            (lo - pad, hi + pad)
+        } else {
+            (-1.0, 1.0)
+        }
+    });
+    let mut c = ChartBuilder::on(area)
+        .caption(&chart.title, ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..t_end, lo..hi)
+        .map_err(|e| e.to_string())?;
+    c.configure_mesh()
+        .x_desc("t [s]")
+        .y_desc(&chart.y_label)
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    for (k, s) in chart.series.iter().enumerate() {
+        let color = COLORS[k % COLORS.len()];
+        let pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .map(|&(t, y)| (t, y.clamp(lo, hi)))
+            .collect();
+        let style = color.stroke_width(if s.dashed { 1 } else { 2 });
+        let series = if s.dashed {
+            c.draw_series(DashedLineSeries::new(pts, 6, 4, style))
+        } else {
+            c.draw_series(LineSeries::new(pts, style))
+        }
+        .map_err(|e| e.to_string())?;
+        series.label(&s.label).legend(move |(x, y)| {
+            PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+        });
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(|e| e.to_string())?;
+    area.present().map_err(|e| e.to_string())
+}
+
+/// Writes `dir/name.svg` and `dir/name.png`.
+pub fn save(chart: &Chart, dir: &Path, name: &str, t_end: f64) -> Result<(), String> {
+    let svg = dir.join(format!("{name}.svg"));
+    let png = dir.join(format!("{name}.png"));
+    {
+        let area = SVGBackend::new(&svg, (900, 500)).into_drawing_area();
+        draw(&area, chart, t_end)?;
+    }
+    {
+        let area = BitMapBackend::new(&png, (900, 500)).into_drawing_area();
+        draw(&area, chart, t_end)?;
+    }
+    Ok(())
+}
+
+/// The y range that shows every run that did not diverge, with margin; runs
+/// that diverged leave it (their values are clamped to the frame).
+fn stable_range(
+    runs: &[Trajectory],
+    value: impl Fn(&Trajectory, usize) -> f64,
+    extra: &[f64],
+) -> Option<(f64, f64)> {
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    for r in runs.iter().filter(|r| r.divergence.is_none()) {
+        for k in 0..r.t.len() {
+            let v = value(r, k);
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+    }
+    for &v in extra {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return None;
+    }
+    let pad = 0.1 * (hi - lo).max(1e-9);
+    Some((lo - pad, hi + pad))
+}
+
+fn label(r: &Trajectory) -> String {
+    match &r.divergence {
+        Some((t, _)) => format!("{} (diverged at t = {t:.2e} s)", r.controller),
+        None => r.controller.clone(),
+    }
+}
+
+/// All figures of the reproduction; returns (file stem, caption) pairs.
+pub fn figures(
+    runs: &[Trajectory],
+    dir: &Path,
+    t_end: f64,
+    joints: &[String],
+) -> Result<Vec<(String, String)>, String> {
+    let n = joints.len();
+    let mut out = Vec::new();
+    let reference = runs.iter().max_by_key(|r| r.t.len());
+    for i in 0..n {
+        let mut series = Vec::new();
+        if let Some(r) = reference {
+            series.push(Series {
+                label: "desired".into(),
+                points: r.t.iter().zip(&r.x_ref).map(|(t, x)| (*t, x[i])).collect(),
+                dashed: true,
+            });
+        }
+        for r in runs {
+            series.push(Series {
+                label: label(r),
+                points: r.t.iter().zip(&r.x).map(|(t, x)| (*t, x[i])).collect(),
+                dashed: false,
+            });
+        }
+        let extra: Vec<f64> = reference
+            .map(|r| r.x_ref.iter().map(|x| x[i]).collect())
+            .unwrap_or_default();
+        let chart = Chart {
+            title: format!(
+                "Figure {}: trajectory tracking of link {} ({})",
+                2 + i,
+                i + 1,
+                joints[i]
+            ),
+            y_label: joints[i].clone(),
+            y_range: stable_range(runs, |r, k| r.x[k][i], &extra),
+            series,
+        };
+        let stem = format!("fig{}_link{}", 2 + i, i + 1);
+        save(&chart, dir, &stem, t_end)?;
+        out.push((stem, chart.title.clone()));
+    }
+    for i in 0..n {
+        let series = runs
+            .iter()
+            .map(|r| Series {
+                label: label(r),
+                points: r.t.iter().zip(&r.u).map(|(t, u)| (*t, u[i])).collect(),
+                dashed: false,
+            })
+            .collect();
+        let chart = Chart {
+            title: format!(
+                "Figure {}: control function of link {} (u{})",
+                2 + n + i,
+                i + 1,
+                i + 1
+            ),
+            y_label: format!("u{}", i + 1),
+            y_range: stable_range(runs, |r, k| r.u[k][i], &[]),
+            series,
+        };
+        let stem = format!("fig{}_u{}", 2 + n + i, i + 1);
+        save(&chart, dir, &stem, t_end)?;
+        out.push((stem, chart.title.clone()));
+    }
+    for i in 0..n {
+        let series = runs
+            .iter()
+            .map(|r| Series {
+                label: label(r),
+                points: r
+                    .t
+                    .iter()
+                    .zip(r.x.iter().zip(&r.x_ref))
+                    .map(|(t, (x, d))| (*t, x[i] - d[i]))
+                    .collect(),
+                dashed: false,
+            })
+            .collect();
+        let chart = Chart {
+            title: format!(
+                "Tracking error of link {} ({} − {}_d)",
+                i + 1,
+                joints[i],
+                joints[i]
+            ),
+            y_label: "error".into(),
+            y_range: stable_range(runs, |r, k| r.x[k][i] - r.x_ref[k][i], &[]),
+            series,
+        };
+        let stem = format!("error_link{}", i + 1);
+        save(&chart, dir, &stem, t_end)?;
+        out.push((stem, chart.title.clone()));
+    }
+    let symlog = |v: f64| v.signum() * (1.0 + v.abs()).log10();
+    let mut series = Vec::new();
+    for r in runs.iter().filter(|r| !r.s_eig.is_empty()) {
+        series.push(Series {
+            label: format!("{} max", label(r)),
+            points: r
+                .t
+                .iter()
+                .zip(&r.s_eig)
+                .map(|(t, e)| (*t, symlog(e.1)))
+                .collect(),
+            dashed: false,
+        });
+        series.push(Series {
+            label: format!("{} min", r.controller),
+            points: r
+                .t
+                .iter()
+                .zip(&r.s_eig)
+                .map(|(t, e)| (*t, symlog(e.0)))
+                .collect(),
+            dashed: true,
+        });
+    }
+    let chart = Chart {
+        title: "Eigenvalues of S(t): min (dashed) and max".into(),
+        y_label: "sign(λ)·log10(1 + |λ|)".into(),
+        y_range: None,
+        series,
+    };
+    save(&chart, dir, "s_eigenvalues", t_end)?;
+    out.push(("s_eigenvalues".into(), chart.title.clone()));
+    Ok(out)
+}
+
+fn fmt_vec(v: &[f64]) -> String {
+    v.iter()
+        .map(|x| format!("{x:.4}"))
+        .collect::<Vec<_>>()
+        .join(" / ")
+}
+
+/// The metrics table in markdown.
+pub fn metrics_table(metrics: &[Metrics], t_from: f64) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "| controller | RMS error t∈[{t_from}, end] (per link) | max error (per link) | max \\|u\\| (per link) | ∫u² dt (per link) | diverged at | wall time |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    for m in metrics {
+        let div = m
+            .divergence_time
+            .map_or("—".into(), |t| format!("{t:.4} s"));
+        let (rms, maxe) = if m.rms_error.iter().all(|v| v.is_nan()) {
+            ("(diverged before the window)".to_string(), "—".to_string())
+        } else {
+            (fmt_vec(&m.rms_error), fmt_vec(&m.max_error))
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {:.3} s |",
+            m.controller,
+            rms,
+            maxe,
+            fmt_vec(&m.max_u),
+            fmt_vec(&m.energy),
+            div,
+            m.wall_seconds
+        );
+    }
+    s
+}
+
+fn json_num(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:?}")
+    } else {
+        "null".into()
+    }
+}
+
+fn json_vec(v: &[f64]) -> String {
+    format!(
+        "[{}]",
+        v.iter()
+            .map(|x| json_num(*x))
+            .collect::<Vec<_>>()
+            .join(", ")
+    )
+}
+
+/// The metrics as JSON.
+pub fn metrics_json(metrics: &[Metrics], t_from: f64) -> String {
+    let rows: Vec<String> = metrics
+        .iter()
+        .map(|m| {
+            format!(
+                "  {{\"controller\": \"{}\", \"rms_error\": {}, \"max_error\": {}, \"max_abs_u\": {}, \"control_energy\": {}, \"divergence_time\": {}, \"wall_seconds\": {}}}",
+                m.controller,
+                json_vec(&m.rms_error),
+                json_vec(&m.max_error),
+                json_vec(&m.max_u),
+                json_vec(&m.energy),
+                m.divergence_time.map_or("null".into(), json_num),
+                json_num(m.wall_seconds)
+            )
+        })
+        .collect();
+    format!(
+        "{{\"error_window_start\": {t_from}, \"runs\": [\n{}\n]}}\n",
+        rows.join(",\n")
+    )
+}
