@@ -70,19 +70,9 @@ fn flow_sdre_and_pid_track_the_paper_reference() {
         let (m, tr) = run(name, &s);
         assert!(tr.divergence.is_none(), "{name}: {:?}", tr.divergence);
         assert_eq!(tr.t.len(), 2001, "{name}: samples");
-        for i in 0..3 {
-            assert!(
-                m.rms_error[i] <= 1.5 * measured[i],
-                "{name} link {}: RMS {}",
-                i + 1,
-                m.rms_error[i]
-            );
-            assert!(
-                m.rms_error[i] >= measured[i] / 1.5,
-                "{name} link {}: RMS {}",
-                i + 1,
-                m.rms_error[i]
-            );
+        for (i, (&got, &want)) in m.rms_error.iter().zip(&measured).enumerate() {
+            assert!(got <= 1.5 * want, "{name} link {}: RMS {got}", i + 1);
+            assert!(got >= want / 1.5, "{name} link {}: RMS {got}", i + 1);
         }
     }
 }
