@@ -28,6 +28,7 @@
 
 pub mod codegen;
 pub mod error;
+pub mod export;
 pub mod expr;
 pub mod model;
 pub mod module;

@@ -55,7 +55,7 @@ def weight_values(kind, dense):
     return np.array([d[i, j] for i in range(n) for j in range(i, n)])
 
 
-def build(model):
+def build(model, prefix=""):
     n = len(model["joints"])
     ns, nr = 2 * n, 2 * n * (2 * n + 1) // 2
     q = ca.SX.sym("q", n)
@@ -121,19 +121,18 @@ def build(model):
     )
     opts = {"cse": True}
     funcs = {
-        "mass_matrix": ca.Function("mass_matrix", [params, x], [M], opts),
-        "coriolis_matrix": ca.Function("coriolis_matrix", [params, x], [C], opts),
-        "gravity": ca.Function("gravity", [params, x], [G], opts),
-        "state_matrices": ca.Function("state_matrices", [params, x], [A, B], opts),
-        "dynamics": ca.Function("dynamics", [params, x, u], [xdot], opts),
-        "riccati_rhs": ca.Function("riccati_rhs", [params, x, s], [sdot], opts),
-        "control": ca.Function("control", [params, x, x_ref, s], [ctrl], opts),
-        "riccati_jacobian_s": ca.Function("riccati_jacobian_s", [params, x, s], [ca.jacobian(sdot, s)], opts),
-        "riccati_jacobian_x": ca.Function("riccati_jacobian_x", [params, x, s], [ca.jacobian(sdot, x)], opts),
-        "dynamics_jacobian": ca.Function(
-            "dynamics_jacobian", [params, x, u], [ca.jacobian(xdot, x), ca.jacobian(xdot, u)], opts
+        "mass_matrix": ca.Function(prefix + "mass_matrix", [params, x], [M], opts),
+        "coriolis_matrix": ca.Function(prefix + "coriolis_matrix", [params, x], [C], opts),
+        "gravity": ca.Function(prefix + "gravity", [params, x], [G], opts),
+        "state_matrices": ca.Function(prefix + "state_matrices", [params, x], [A, B], opts),
+        "dynamics": ca.Function(prefix + "dynamics", [params, x, u], [xdot], opts),
+        "riccati_rhs": ca.Function(prefix + "riccati_rhs", [params, x, s], [sdot], opts),
+        "control": ca.Function(prefix + "control", [params, x, x_ref, s], [ctrl], opts),
+        "riccati_jacobian_s": ca.Function(prefix + "riccati_jacobian_s", [params, x, s], [ca.jacobian(sdot, s)], opts),
+        "riccati_jacobian_x": ca.Function(prefix + "riccati_jacobian_x", [params, x, s], [ca.jacobian(sdot, x)], opts),
+        "dynamics_jacobian": ca.Function(prefix + "dynamics_jacobian", [params, x, u], [ca.jacobian(xdot, x), ca.jacobian(xdot, u)], opts
         ),
-        "control_jacobian": ca.Function("control_jacobian", [params, x, x_ref, s], [ca.jacobian(ctrl, x)], opts),
+        "control_jacobian": ca.Function(prefix + "control_jacobian", [params, x, x_ref, s], [ca.jacobian(ctrl, x)], opts),
     }
     # exported value name -> (casadi function, output index, its inputs)
     views = {

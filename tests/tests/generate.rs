@@ -154,3 +154,44 @@ fn readme_example_is_the_generated_crate_doctest() {
         "README example and generated/src/lib.rs doctest differ"
     );
 }
+
+/// Operation counts are deterministic: the committed models' generated
+/// functions must not get more expensive (lower is fine; then refresh the
+/// snapshot with UPDATE_SNAPSHOTS=1).
+#[test]
+fn operation_counts_do_not_grow() {
+    let mut got = String::new();
+    for file in ["cylindrical.rs", "planar2.rs"] {
+        for m in riccati_core::generate_from_file(&model_text(file)).unwrap() {
+            for (f, ops) in &m.stats {
+                got.push_str(&format!("{} {f} {}\n", m.name, ops.total()));
+            }
+        }
+    }
+    let path = xtask::workspace_root().join("tests/snapshots/op_counts.txt");
+    if std::env::var_os("UPDATE_SNAPSHOTS").is_some() {
+        std::fs::write(&path, &got).unwrap();
+    }
+    let want = std::fs::read_to_string(&path).unwrap();
+    let limit: std::collections::HashMap<(String, String), usize> = want
+        .lines()
+        .map(|l| {
+            let p: Vec<&str> = l.split_whitespace().collect();
+            ((p[0].to_string(), p[1].to_string()), p[2].parse().unwrap())
+        })
+        .collect();
+    for l in got.lines() {
+        let p: Vec<&str> = l.split_whitespace().collect();
+        let key = (p[0].to_string(), p[1].to_string());
+        let now: usize = p[2].parse().unwrap();
+        let before = *limit
+            .get(&key)
+            .unwrap_or_else(|| panic!("{key:?} missing from the snapshot"));
+        assert!(
+            now <= before,
+            "{} {}: {now} operations, snapshot allows {before}",
+            key.0,
+            key.1
+        );
+    }
+}

@@ -12,7 +12,6 @@
 //! u is in [-10, 10]ᵈᵒᶠ, x_ref is x_d(t) for the cylindrical arm and a box
 //! sample otherwise. Parameters and weights are the model's defaults.
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -59,54 +58,7 @@ fn paper_reference(t: f64) -> Vec<f64> {
     ]
 }
 
-fn kind(w: &riccati_core::model::Weight) -> &'static str {
-    match w {
-        riccati_core::model::Weight::Diag(_) => "diag",
-        riccati_core::model::Weight::Full(_) => "full",
-    }
-}
-
-fn json_num(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v:?}")
-    } else {
-        "null".into()
-    }
-}
-
-fn json_str(s: &str) -> String {
-    let mut out = String::from("\"");
-    for c in s.chars() {
-        match c {
-            '"' => out.push_str("\\\""),
-            '\\' => out.push_str("\\\\"),
-            '\n' => out.push_str("\\n"),
-            c if (c as u32) < 0x20 => {
-                let _ = write!(out, "\\u{:04x}", c as u32);
-            }
-            c => out.push(c),
-        }
-    }
-    out.push('"');
-    out
-}
-
-fn json_nums(v: &[f64]) -> String {
-    format!(
-        "[{}]",
-        v.iter()
-            .map(|x| json_num(*x))
-            .collect::<Vec<_>>()
-            .join(", ")
-    )
-}
-
-fn json_strs(v: &[String]) -> String {
-    format!(
-        "[{}]",
-        v.iter().map(|s| json_str(s)).collect::<Vec<_>>().join(", ")
-    )
-}
+use riccati_core::export::{nums as json_nums, string as json_str};
 
 fn export(
     model_file: &Path,
@@ -178,50 +130,14 @@ fn export(
                 values.join(", ")
             ));
         }
-        let src = &model.source;
-        let matrix = |m: &Vec<Vec<String>>| {
-            format!(
-                "[{}]",
-                m.iter()
-                    .map(|r| json_strs(r))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )
-        };
-        let dense = |m: Vec<Vec<f64>>| {
-            format!(
-                "[{}]",
-                m.iter()
-                    .map(|r| json_nums(r))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )
-        };
         let ops: Vec<String> = module
             .stats
             .iter()
             .map(|(name, ops)| format!("{}: {}", json_str(name), ops.total()))
             .collect();
         let json = format!(
-            "{{\n\"model\": {},\n\"source\": {},\n\"joints\": {},\n\"velocities\": {},\n\"params\": [{}],\n\"mass\": {},\n\"coriolis\": {},\n\"gravity\": {},\n\"potential\": {},\n\"q_weight\": {},\n\"q_weight_kind\": {},\n\"r_weight\": {},\n\"r_weight_kind\": {},\n\"op_counts\": {{{}}},\n\"box\": {},\n\"samples\": [\n{}\n]\n}}\n",
-            json_str(&model.name),
-            json_str(label),
-            json_strs(&model.joints),
-            json_strs(&model.joints.iter().map(|j| format!("d{j}")).collect::<Vec<_>>()),
-            model
-                .params
-                .iter()
-                .map(|(k, v)| format!("[{}, {}]", json_str(k), json_num(*v)))
-                .collect::<Vec<_>>()
-                .join(", "),
-            matrix(&src.mass),
-            src.coriolis.as_ref().map_or("null".into(), matrix),
-            src.gravity.as_ref().map_or("null".into(), |g| json_strs(g)),
-            src.potential.as_ref().map_or("null".into(), |v| json_str(v)),
-            dense(model.q_weight.dense()),
-            json_str(kind(&model.q_weight)),
-            dense(model.r_weight.dense()),
-            json_str(kind(&model.r_weight)),
+            "{{\n{},\n\"op_counts\": {{{}}},\n\"box\": {},\n\"samples\": [\n{}\n]\n}}\n",
+            riccati_core::export::model_fields(&model, label),
             ops.join(", "),
             json_str(&box_text),
             samples.join(",\n")

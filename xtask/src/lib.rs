@@ -12,6 +12,7 @@ use std::time::Instant;
 
 use riccati_core::Module;
 
+pub mod bench;
 pub mod compare;
 
 /// Why a task failed, and the exit code it maps to.

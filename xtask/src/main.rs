@@ -7,6 +7,7 @@ use xtask::{generate_model_file, generate_workspace, TaskError};
 
 const USAGE: &str = "\
 usage:
+  cargo xtask bench                                     generated Rust vs nalgebra vs CasADi C -> target/bench/report.md
   cargo xtask reproduce                                 the paper's Section 5 experiment -> target/reproduce/report.md
   cargo xtask simulate --model NAME --controller NAME [--t-end T] [--s0 care|identity] [--x0 ..] [--ref 'e1; e2; ..']
   cargo xtask test                                      run every test (what CI runs)
@@ -59,6 +60,8 @@ fn run(args: &[String]) -> Result<(), TaskError> {
         }
         "test" => xtask::run_tests(),
         "reproduce" => xtask::reproduce(),
+        "bench" => xtask::bench::bench(),
+        "bench-prepare" => xtask::bench::prepare(),
         "simulate" => xtask::simulate(&args[1..]),
         "compare" => {
             let (name, hand) = match args.get(1..).unwrap_or_default() {

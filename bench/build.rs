@@ -1,0 +1,62 @@
+//! Includes the models `cargo xtask bench` prepared in target/bench: the
+//! generated Rust modules and CasADi's generated C (compiled here at -O3).
+//! Without them (a fresh clone) the benchmark builds with no models.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+fn main() {
+    let root = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap()).join("..");
+    let dir = root.join("target/bench");
+    let manifest = dir.join("manifest.txt");
+    println!("cargo:rerun-if-changed={}", manifest.display());
+    let out = PathBuf::from(std::env::var("OUT_DIR").unwrap()).join("models.rs");
+    let mut code = String::new();
+    let names: Vec<(String, usize)> = std::fs::read_to_string(&manifest)
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| {
+            let mut it = l.split_whitespace();
+            Some((it.next()?.to_string(), it.next()?.parse().ok()?))
+        })
+        .collect();
+    let mut build = cc::Build::new();
+    build.opt_level(3).warnings(false);
+    for (name, dof) in &names {
+        let rs = dir.join("rust").join(format!("{name}.rs"));
+        println!("cargo:rerun-if-changed={}", rs.display());
+        for c in [format!("{name}_casadi.c"), format!("{name}_wrap.c")] {
+            let p = dir.join("casadi").join(c);
+            println!("cargo:rerun-if-changed={}", p.display());
+            build.file(p);
+        }
+        let _ = writeln!(
+            code,
+            "#[path = {:?}]\n#[allow(dead_code, unused)]\npub mod {name};",
+            rs.display().to_string()
+        );
+        let params = std::fs::read_to_string(dir.join("params").join(format!("{name}.txt")))
+            .unwrap_or_default();
+        let _ = writeln!(
+            code,
+            "/// CasADi's generated C for `{name}`.\npub mod {name}_casadi {{"
+        );
+        let _ = writeln!(code, "    /// params = [model parameters, Q weights, R weights], as the CasADi functions take them.");
+        let _ = writeln!(code, "    pub const PARAMS: &[f64] = &[{}];", params.trim());
+        let _ = writeln!(code, "    extern \"C\" {{");
+        for f in ["riccati_rhs", "control", "dynamics", "riccati_jacobian_s"] {
+            let _ = writeln!(code, "        #[link_name = \"bench_{name}_{f}\"]\n        pub fn {f}(arg: *const *const f64, out: *mut f64);");
+        }
+        let _ = writeln!(code, "    }}\n}}");
+        let _ = writeln!(code, "crate::bench_model!({name}, {name}_casadi, {dof});");
+    }
+    let list: Vec<String> = names
+        .iter()
+        .map(|(n, _)| format!("{n}::Params::bench"))
+        .collect();
+    let _ = writeln!(code, "/// Every prepared model's benchmark.\npub const MODELS: &[fn(&mut crate::Report)] = &[{}];", list.join(", "));
+    if !names.is_empty() {
+        build.compile("casadi_bench");
+    }
+    std::fs::write(out, code).unwrap();
+}

@@ -1,0 +1,297 @@
+//! The benchmark behind `cargo xtask bench`: per model and function, ns/call
+//! of (a) the generated Rust, (b) a dense nalgebra implementation of the same
+//! equations with statically sized matrices (M⁻¹ by Cholesky, M, C, G from
+//! the generated model functions), (c) CasADi's generated C (SX, cse) called
+//! through FFI. Harness: 0.2 s warm-up, then 31 samples of ≈ 5 ms batches,
+//! median per call; inputs pass through `black_box`.
+//!
+//! Prints one JSON object per line: `{"model", "function", "ours_ns",
+//! "nalgebra_ns", "casadi_ns"}`; xtask turns them into the report.
+
+// With no prepared models (a fresh clone) the benchmark code is unused.
+#![allow(unused, missing_docs)]
+
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+use nalgebra::{SMatrix, SVector};
+
+include!(concat!(env!("OUT_DIR"), "/models.rs"));
+
+/// Collected result lines.
+#[derive(Default)]
+pub struct Report {
+    lines: Vec<String>,
+}
+
+impl Report {
+    fn push(&mut self, model: &str, function: &str, ours: f64, nalgebra: Option<f64>, casadi: f64) {
+        let nal = nalgebra.map_or("null".to_string(), |v| format!("{v:.3}"));
+        self.lines.push(format!(
+            "{{\"model\": \"{model}\", \"function\": \"{function}\", \"ours_ns\": {ours:.3}, \"nalgebra_ns\": {nal}, \"casadi_ns\": {casadi:.3}}}"
+        ));
+    }
+}
+
+/// Median ns per call of `f`.
+pub fn time_ns(mut f: impl FnMut()) -> f64 {
+    let warm = Instant::now();
+    let mut calls = 0u64;
+    while warm.elapsed() < Duration::from_millis(200) {
+        f();
+        calls += 1;
+    }
+    let per = warm.elapsed().as_secs_f64() / calls as f64;
+    let batch = ((5e-3 / per) as u64).max(1);
+    let mut samples: Vec<f64> = (0..31)
+        .map(|_| {
+            let t = Instant::now();
+            for _ in 0..batch {
+                f();
+            }
+            t.elapsed().as_secs_f64() * 1e9 / batch as f64
+        })
+        .collect();
+    samples.sort_by(|a, b| a.partial_cmp(b).expect("finite"));
+    samples[samples.len() / 2]
+}
+
+/// A careful user's dense implementation of eqs. 7, 21, 33 and 6.
+pub mod dense {
+    use nalgebra::{SMatrix, SVector};
+
+    /// A, B of eq. 7 from M, C (M⁻¹ by Cholesky).
+    pub fn state_matrices<const N: usize, const S: usize>(
+        m: &SMatrix<f64, N, N>,
+        c: &SMatrix<f64, N, N>,
+    ) -> (SMatrix<f64, S, S>, SMatrix<f64, S, N>) {
+        let chol = m.cholesky().expect("M positive definite");
+        let minv = chol.inverse();
+        let mut a = SMatrix::<f64, S, S>::zeros();
+        let mut b = SMatrix::<f64, S, N>::zeros();
+        a.fixed_view_mut::<N, N>(0, N).fill_with_identity();
+        a.fixed_view_mut::<N, N>(N, N).copy_from(&(-(minv * c)));
+        b.fixed_view_mut::<N, N>(N, 0).copy_from(&minv);
+        (a, b)
+    }
+
+    /// Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), diagonal Q and R.
+    pub fn riccati_rhs<const N: usize, const S: usize>(
+        a: &SMatrix<f64, S, S>,
+        b: &SMatrix<f64, S, N>,
+        q: &SVector<f64, S>,
+        r: &SVector<f64, N>,
+        s: &SMatrix<f64, S, S>,
+    ) -> SMatrix<f64, S, S> {
+        let rinv = SMatrix::<f64, N, N>::from_diagonal(&r.map(|v| 1.0 / v));
+        let sb = s * b;
+        let f = SMatrix::<f64, S, S>::from_diagonal(q) - sb * rinv * sb.transpose()
+            + s * a
+            + a.transpose() * s;
+        -f
+    }
+
+    /// u = G − R⁻¹ Bᵀ S (x − x_ref).
+    pub fn control<const N: usize, const S: usize>(
+        b: &SMatrix<f64, S, N>,
+        g: &SVector<f64, N>,
+        r: &SVector<f64, N>,
+        s: &SMatrix<f64, S, S>,
+        e: &SVector<f64, S>,
+    ) -> SVector<f64, N> {
+        g - (b.transpose() * (s * e)).component_div(r)
+    }
+
+    /// q̈ = M⁻¹(u − G − C q̇) (Cholesky solve).
+    pub fn acceleration<const N: usize>(
+        m: &SMatrix<f64, N, N>,
+        c: &SMatrix<f64, N, N>,
+        g: &SVector<f64, N>,
+        dq: &SVector<f64, N>,
+        u: &SVector<f64, N>,
+    ) -> SVector<f64, N> {
+        m.cholesky()
+            .expect("M positive definite")
+            .solve(&(u - g - c * dq))
+    }
+}
+
+/// Benchmarks one prepared model: `bench_model!(module, casadi_module, DOF)`.
+#[macro_export]
+macro_rules! bench_model {
+    ($m:ident, $c:ident, $dof:literal) => {
+        impl $m::Params {
+            fn diag_q(&self) -> SVector<f64, { $dof * 2 }> {
+                SVector::from_column_slice(&self.q_weight)
+            }
+            fn diag_r(&self) -> SVector<f64, $dof> {
+                SVector::from_column_slice(&self.r_weight)
+            }
+        }
+        impl $m::Params {
+            /// Runs this model's benchmark.
+            pub fn bench(report: &mut Report) {
+                const N: usize = $dof;
+                const S: usize = 2 * $dof;
+                use $m as g;
+                let p = g::Params::default();
+                // a fixed, generic state and a symmetric S
+                let x: [f64; S] = core::array::from_fn(|i| {
+                    0.3 + 0.17 * i as f64 - 0.05 * (i * i) as f64 / S as f64
+                });
+                let x_ref: [f64; S] = core::array::from_fn(|i| 0.1 * i as f64);
+                let u: [f64; N] = core::array::from_fn(|i| 1.0 - 0.2 * i as f64);
+                let mut s_full = [[0.0; S]; S];
+                for i in 0..S {
+                    for j in 0..S {
+                        s_full[i][j] = if i == j {
+                            2.0
+                        } else {
+                            0.1 / (1.0 + (i + j) as f64)
+                        };
+                    }
+                }
+                let s = g::pack(&s_full);
+                let name = stringify!($m);
+                let q_arr: [f64; N] = x[..N].try_into().unwrap();
+                let dq_arr: [f64; N] = x[N..].try_into().unwrap();
+                let dense_inputs = |p: &g::Params, x: &[f64; S]| {
+                    let q: [f64; N] = x[..N].try_into().unwrap();
+                    let dq: [f64; N] = x[N..].try_into().unwrap();
+                    let m = SMatrix::<f64, N, N>::from_fn(|i, j| g::mass_matrix(p, &q)[i][j]);
+                    let c =
+                        SMatrix::<f64, N, N>::from_fn(|i, j| g::coriolis_matrix(p, &q, &dq)[i][j]);
+                    (m, c)
+                };
+                let _ = (q_arr, dq_arr);
+                let s_mat = SMatrix::<f64, S, S>::from_fn(|i, j| s_full[i][j]);
+                let mut out = vec![0.0; S * S * S * S];
+                let params = $c::PARAMS;
+                // riccati_rhs
+                let ours = time_ns(|| {
+                    black_box(g::riccati_rhs(black_box(&p), black_box(&x), black_box(&s)));
+                });
+                let nal = time_ns(|| {
+                    let p = black_box(&p);
+                    let x = black_box(&x);
+                    let (m, c) = dense_inputs(p, x);
+                    let (a, b) = dense::state_matrices::<N, S>(&m, &c);
+                    black_box(dense::riccati_rhs::<N, S>(
+                        &a,
+                        &b,
+                        &p.diag_q(),
+                        &p.diag_r(),
+                        black_box(&s_mat),
+                    ));
+                });
+                let cas = time_ns(|| {
+                    let args = [
+                        params.as_ptr(),
+                        black_box(&x).as_ptr(),
+                        black_box(&s).as_ptr(),
+                    ];
+                    // SAFETY: CasADi's generated function reads its three dense inputs and
+                    // writes at most RICCATI entries into `out`, which is larger.
+                    unsafe { $c::riccati_rhs(args.as_ptr(), out.as_mut_ptr()) };
+                    black_box(&out);
+                });
+                report.push(name, "riccati_rhs", ours, Some(nal), cas);
+                // control
+                let ours = time_ns(|| {
+                    black_box(g::control(
+                        black_box(&p),
+                        black_box(&x),
+                        black_box(&x_ref),
+                        black_box(&s),
+                    ));
+                });
+                let nal = time_ns(|| {
+                    let p = black_box(&p);
+                    let x = black_box(&x);
+                    let q: [f64; N] = x[..N].try_into().unwrap();
+                    let (m, c) = dense_inputs(p, x);
+                    let (_, b) = dense::state_matrices::<N, S>(&m, &c);
+                    let gv = SVector::<f64, N>::from_column_slice(&g::gravity(p, &q));
+                    let e = SVector::<f64, S>::from_fn(|i, _| x[i] - x_ref[i]);
+                    black_box(dense::control::<N, S>(
+                        &b,
+                        &gv,
+                        &p.diag_r(),
+                        black_box(&s_mat),
+                        &e,
+                    ));
+                });
+                let cas = time_ns(|| {
+                    let args = [
+                        params.as_ptr(),
+                        black_box(&x).as_ptr(),
+                        black_box(&x_ref).as_ptr(),
+                        black_box(&s).as_ptr(),
+                    ];
+                    // SAFETY: as above; four dense inputs, DOF outputs.
+                    unsafe { $c::control(args.as_ptr(), out.as_mut_ptr()) };
+                    black_box(&out);
+                });
+                report.push(name, "control", ours, Some(nal), cas);
+                // dynamics
+                let ours = time_ns(|| {
+                    black_box(g::dynamics(black_box(&p), black_box(&x), black_box(&u)));
+                });
+                let nal = time_ns(|| {
+                    let p = black_box(&p);
+                    let x = black_box(&x);
+                    let q: [f64; N] = x[..N].try_into().unwrap();
+                    let (m, c) = dense_inputs(p, x);
+                    let gv = SVector::<f64, N>::from_column_slice(&g::gravity(p, &q));
+                    let dq = SVector::<f64, N>::from_column_slice(&x[N..]);
+                    let uu = SVector::<f64, N>::from_column_slice(black_box(&u));
+                    black_box(dense::acceleration::<N>(&m, &c, &gv, &dq, &uu));
+                });
+                let cas = time_ns(|| {
+                    let args = [
+                        params.as_ptr(),
+                        black_box(&x).as_ptr(),
+                        black_box(&u).as_ptr(),
+                    ];
+                    // SAFETY: as above; three dense inputs, STATE outputs.
+                    unsafe { $c::dynamics(args.as_ptr(), out.as_mut_ptr()) };
+                    black_box(&out);
+                });
+                report.push(name, "dynamics", ours, Some(nal), cas);
+                // riccati_jacobian_s
+                let ours = time_ns(|| {
+                    black_box(g::riccati_jacobian_s(
+                        black_box(&p),
+                        black_box(&x),
+                        black_box(&s),
+                    ));
+                });
+                let cas = time_ns(|| {
+                    let args = [
+                        params.as_ptr(),
+                        black_box(&x).as_ptr(),
+                        black_box(&s).as_ptr(),
+                    ];
+                    // SAFETY: as above; at most RICCATI² outputs.
+                    unsafe { $c::riccati_jacobian_s(args.as_ptr(), out.as_mut_ptr()) };
+                    black_box(&out);
+                });
+                report.push(name, "riccati_jacobian_s", ours, None, cas);
+            }
+        }
+    };
+}
+
+fn main() {
+    let mut report = Report::default();
+    for run in MODELS {
+        run(&mut report);
+    }
+    for l in report.lines {
+        println!("{l}");
+    }
+    if MODELS.is_empty() {
+        eprintln!("no models prepared: run `cargo xtask bench`, which prepares target/bench first");
+        std::process::exit(2);
+    }
+}

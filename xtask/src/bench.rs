@@ -1,0 +1,401 @@
+//! `cargo xtask bench`: generated Rust vs dense nalgebra vs CasADi's C.
+//!
+//! Preparation (`bench-prepare`, run in a release build of xtask so that the
+//! generation times are those of an optimised generator): writes the models
+//! (the cylindrical arm and planar n-link arms, n = 2…7: unit lengths, unit
+//! point masses at the link ends, gravity) in the arm language to
+//! target/bench/models, generates each into target/bench/rust (timed),
+//! exports it for CasADi, has `tests/casadi/codegen.py` generate C, and
+//! times a release compile of each generated module with rustc. Then the
+//! `bench` crate, built in release, times every function (see its docs).
+//! The report goes to target/bench/report.md and results.json.
+
+use std::fmt::Write as _;
+use std::fs;
+use std::path::Path;
+use std::time::Instant;
+
+use crate::{workspace_root, TaskError};
+
+/// Planar n-link arm in the arm language.
+pub fn planar_model(n: usize) -> String {
+    let cos_between = |a: usize, b: usize| -> String {
+        let (lo, hi) = (a.min(b), a.max(b));
+        if lo == hi {
+            "1".into()
+        } else {
+            format!(
+                "cos({})",
+                (lo + 1..=hi)
+                    .map(|r| format!("q{r}"))
+                    .collect::<Vec<_>>()
+                    .join(" + ")
+            )
+        }
+    };
+    let mut rows = Vec::new();
+    for j in 1..=n {
+        let mut row = Vec::new();
+        for l in 1..=n {
+            let terms: Vec<String> = (j.max(l)..=n)
+                .map(|k| {
+                    let inner: Vec<String> = (j..=k)
+                        .flat_map(|i| (l..=k).map(move |i2| (i, i2)))
+                        .map(|(i, i2)| cos_between(i, i2))
+                        .collect();
+                    format!("m{k}*({})", inner.join(" + "))
+                })
+                .collect();
+            row.push(terms.join(" + "));
+        }
+        rows.push(format!("[{}]", row.join(", ")));
+    }
+    let potential: Vec<String> = (1..=n)
+        .map(|k| {
+            let ys: Vec<String> = (1..=k)
+                .map(|i| {
+                    format!(
+                        "sin({})",
+                        (1..=i)
+                            .map(|r| format!("q{r}"))
+                            .collect::<Vec<_>>()
+                            .join(" + ")
+                    )
+                })
+                .collect();
+            format!("m{k}*g*({})", ys.join(" + "))
+        })
+        .collect();
+    let joints: Vec<String> = (1..=n).map(|i| format!("q{i}")).collect();
+    let mut params: Vec<String> = (1..=n).map(|i| format!("m{i}: 1.0")).collect();
+    params.push("g: 9.81".into());
+    let qw: Vec<&str> = (0..2 * n).map(|i| if i < n { "10" } else { "1" }).collect();
+    let rw: Vec<&str> = (0..n).map(|_| "0.01").collect();
+    format!(
+        "// Planar {n}-link arm for the benchmark: unit lengths, unit point masses at the link ends, gravity.\n\
+         derive_riccati::arm! {{\n    /// Planar {n}-link arm (benchmark model).\n    name: nlink{n},\n    joints: [{}],\n    params: {{ {} }},\n    mass: [\n        {}\n    ],\n    potential: {},\n    q_weight: [{}],\n    r_weight: [{}],\n}}\n",
+        joints.join(", "),
+        params.join(", "),
+        rows.join(",\n        "),
+        potential.join(" + "),
+        qw.join(", "),
+        rw.join(", ")
+    )
+}
+
+fn io<T>(r: std::io::Result<T>, what: &Path) -> Result<T, TaskError> {
+    r.map_err(|e| TaskError::Other(format!("{}: {e}", what.display())))
+}
+
+fn peak_memory_kib() -> Option<u64> {
+    let status = fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+/// Writes, generates, exports and compiles every benchmark model.
+pub fn prepare() -> Result<(), TaskError> {
+    let root = workspace_root();
+    let dir = root.join("target/bench");
+    for sub in ["models", "rust", "json", "casadi", "params", "compile"] {
+        io(fs::create_dir_all(dir.join(sub)), &dir.join(sub))?;
+    }
+    let mut sources = vec![(
+        "cylindrical".to_string(),
+        io(
+            fs::read_to_string(root.join("arm-models/src/cylindrical.rs")),
+            &root,
+        )?,
+    )];
+    for n in 2..=7 {
+        sources.push((format!("nlink{n}"), planar_model(n)));
+    }
+    let mut manifest = String::new();
+    let mut stats = String::new();
+    let mut jsons = Vec::new();
+    for (name, text) in &sources {
+        let model_path = dir.join("models").join(format!("{name}.rs"));
+        io(fs::write(&model_path, text), &model_path)?;
+        let start = Instant::now();
+        let mut models = riccati_core::models_from_file(text)
+            .map_err(|e| TaskError::BadInput(e.render(name)))?;
+        let mut model = models.remove(0);
+        let export = riccati_core::export::model_fields(&model, &model_path.display().to_string());
+        let module = riccati_core::module::generate(&mut model);
+        let file = module.to_file_text(&format!("target/bench/models/{name}.rs"));
+        let gen_seconds = start.elapsed().as_secs_f64();
+        let rs = dir.join("rust").join(format!("{name}.rs"));
+        io(fs::write(&rs, &file), &rs)?;
+        let json = dir.join("json").join(format!("{name}.json"));
+        io(fs::write(&json, format!("{{\n{export}\n}}\n")), &json)?;
+        jsons.push(json.display().to_string());
+        let mut params: Vec<f64> = model.params.iter().map(|(_, v)| *v).collect();
+        for w in [&model.q_weight, &model.r_weight] {
+            match w {
+                riccati_core::model::Weight::Diag(d) => params.extend(d),
+                riccati_core::model::Weight::Full(m) => {
+                    for (i, row) in m.iter().enumerate() {
+                        params.extend(&row[i..]);
+                    }
+                }
+            }
+        }
+        let pfile = dir.join("params").join(format!("{name}.txt"));
+        let ptext: Vec<String> = params.iter().map(|v| format!("{v:?}")).collect();
+        io(fs::write(&pfile, ptext.join(", ")), &pfile)?;
+        // release compile time of the generated module on its own
+        let rlib = dir.join("compile").join(format!("lib{name}.rlib"));
+        let start = Instant::now();
+        let status = std::process::Command::new("rustc")
+            .args([
+                "--edition",
+                "2021",
+                "--crate-type",
+                "lib",
+                "-C",
+                "opt-level=3",
+                "--crate-name",
+                name,
+                "-o",
+            ])
+            .arg(&rlib)
+            .arg(&rs)
+            .status()
+            .map_err(|e| TaskError::Other(format!("rustc: {e}")))?;
+        let compile_seconds = start.elapsed().as_secs_f64();
+        if !status.success() {
+            return Err(TaskError::Other(format!(
+                "rustc failed on {}",
+                rs.display()
+            )));
+        }
+        let ops: Vec<String> = module
+            .stats
+            .iter()
+            .map(|(f, o)| format!("\"{f}\": {}", o.total()))
+            .collect();
+        let _ = writeln!(
+            stats,
+            "{{\"model\": \"{name}\", \"dof\": {}, \"generation_seconds\": {gen_seconds:.4}, \"file_bytes\": {}, \"compile_seconds\": {compile_seconds:.3}, \"ops\": {{{}}}}}",
+            model.dof(),
+            file.len(),
+            ops.join(", ")
+        );
+        let _ = writeln!(manifest, "{name} {}", model.dof());
+        eprintln!(
+            "{name}: generated in {:.3} s, {} bytes, release compile {:.2} s",
+            gen_seconds,
+            file.len(),
+            compile_seconds
+        );
+    }
+    let peak = peak_memory_kib().map_or("null".into(), |k| k.to_string());
+    let _ = writeln!(stats, "{{\"generator_peak_memory_kib\": {peak}}}");
+    let python = crate::ensure_venv()?;
+    let script_dir = root.join("tests/casadi");
+    let out = std::process::Command::new(&python)
+        .arg(script_dir.join("codegen.py"))
+        .arg(dir.join("casadi"))
+        .args(&jsons)
+        .current_dir(&script_dir)
+        .output()
+        .map_err(|e| TaskError::Other(format!("codegen.py: {e}")))?;
+    if !out.status.success() {
+        return Err(TaskError::Other(format!(
+            "codegen.py failed:\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        )));
+    }
+    let casadi_counts = String::from_utf8_lossy(&out.stdout).to_string();
+    io(
+        fs::write(dir.join("casadi_instructions.txt"), casadi_counts),
+        &dir,
+    )?;
+    io(fs::write(dir.join("prepare.jsonl"), stats), &dir)?;
+    io(fs::write(dir.join("manifest.txt"), manifest), &dir)?;
+    Ok(())
+}
+
+fn field<'a>(line: &'a str, key: &str) -> Option<&'a str> {
+    let at = line.find(&format!("\"{key}\": "))? + key.len() + 4;
+    let rest = &line[at..];
+    let end = rest.find([',', '}']).unwrap_or(rest.len());
+    Some(rest[..end].trim().trim_matches('"'))
+}
+
+fn machine() -> String {
+    let cpu = fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|c| {
+            c.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    format!("{cpu}, {cores} cores")
+}
+
+/// `cargo xtask bench`.
+pub fn bench() -> Result<(), TaskError> {
+    let root = workspace_root();
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let status = std::process::Command::new(&cargo)
+        .args([
+            "run",
+            "--quiet",
+            "--release",
+            "--package",
+            "xtask",
+            "--",
+            "bench-prepare",
+        ])
+        .current_dir(&root)
+        .status()
+        .map_err(|e| TaskError::Other(format!("bench-prepare: {e}")))?;
+    if !status.success() {
+        return Err(TaskError::Other(
+            "preparing the benchmark models failed".into(),
+        ));
+    }
+    let out = std::process::Command::new(&cargo)
+        .args(["run", "--quiet", "--release", "--package", "bench"])
+        .current_dir(&root)
+        .output()
+        .map_err(|e| TaskError::Other(format!("bench: {e}")))?;
+    if !out.status.success() {
+        return Err(TaskError::Other(format!(
+            "the benchmark failed:\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        )));
+    }
+    let dir = root.join("target/bench");
+    let results = String::from_utf8_lossy(&out.stdout).to_string();
+    let prepare = io(fs::read_to_string(dir.join("prepare.jsonl")), &dir)?;
+    let casadi = io(
+        fs::read_to_string(dir.join("casadi_instructions.txt")),
+        &dir,
+    )?;
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "# Benchmark: generated Rust vs dense nalgebra vs CasADi C\n"
+    );
+    let _ = writeln!(
+        md,
+        "Machine: {}. Median ns per call (31 samples of ≈ 5 ms after 0.2 s warm-up), one run.\n",
+        machine()
+    );
+    let _ = writeln!(
+        md,
+        "| model | function | ours ns | nalgebra ns | CasADi C ns | ours/CasADi | ours/nalgebra | our ops | CasADi instr. (arith.) |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
+    let mut misses = Vec::new();
+    for line in results.lines() {
+        let (Some(m), Some(f)) = (field(line, "model"), field(line, "function")) else {
+            continue;
+        };
+        let ours: f64 = field(line, "ours_ns")
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(f64::NAN);
+        let nal: Option<f64> = field(line, "nalgebra_ns").and_then(|v| v.parse().ok());
+        let cas: f64 = field(line, "casadi_ns")
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(f64::NAN);
+        let ops = prepare
+            .lines()
+            .find(|l| field(l, "model") == Some(m))
+            .and_then(|l| field(l, f))
+            .unwrap_or("?");
+        let ci = casadi
+            .lines()
+            .find(|l| l.starts_with(&format!("{m} {f} ")))
+            .map(|l| {
+                let p: Vec<&str> = l.split_whitespace().collect();
+                format!("{} ({})", p[2], p[3])
+            })
+            .unwrap_or_default();
+        let rc = ours / cas;
+        let rn = nal.map(|n| ours / n);
+        let _ = writeln!(
+            md,
+            "| {m} | {f} | {ours:.1} | {} | {cas:.1} | {rc:.2} | {} | {ops} | {ci} |",
+            nal.map_or("—".into(), |v| format!("{v:.1}")),
+            rn.map_or("—".into(), |v| format!("{v:.3}"))
+        );
+        if f == "riccati_rhs" {
+            let target_n = if m == "cylindrical" { 0.1 } else { 0.3 };
+            if rc > 0.6 {
+                misses.push(format!("{m} riccati_rhs: ours/CasADi = {rc:.2} > 0.6"));
+            }
+            if let Some(r) = rn {
+                if r > target_n {
+                    misses.push(format!(
+                        "{m} riccati_rhs: ours/nalgebra = {r:.3} > {target_n}"
+                    ));
+                }
+            }
+        }
+    }
+    let _ = writeln!(
+        md,
+        "\n| model | DOF | generation | file size | release compile of the module |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|");
+    for l in prepare.lines().filter(|l| field(l, "model").is_some()) {
+        let gen: f64 = field(l, "generation_seconds")
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(f64::NAN);
+        let comp: f64 = field(l, "compile_seconds")
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(f64::NAN);
+        let bytes: f64 = field(l, "file_bytes")
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(f64::NAN);
+        let m = field(l, "model").unwrap_or("?");
+        let _ = writeln!(
+            md,
+            "| {m} | {} | {gen:.3} s | {:.0} KiB | {comp:.2} s |",
+            field(l, "dof").unwrap_or("?"),
+            bytes / 1024.0
+        );
+        if m == "nlink7" {
+            if gen > 5.0 {
+                misses.push(format!("nlink7 generation {gen:.2} s > 5 s"));
+            }
+            if comp > 30.0 {
+                misses.push(format!("nlink7 release compile {comp:.1} s > 30 s"));
+            }
+        }
+    }
+    if let Some(p) = prepare
+        .lines()
+        .find_map(|l| field(l, "generator_peak_memory_kib"))
+    {
+        let _ = writeln!(
+            md,
+            "\nGenerator peak memory (all models, one process): {p} KiB."
+        );
+        if p.parse::<f64>().is_ok_and(|k| k > 1024.0 * 1024.0) {
+            misses.push(format!("generator memory {p} KiB > 1 GiB"));
+        }
+    }
+    let _ = writeln!(md, "\n## Targets\n");
+    if misses.is_empty() {
+        let _ = writeln!(
+            md,
+            "All targets of the performance issue are met in this run."
+        );
+    } else {
+        let _ = writeln!(md, "Missed in this run:\n");
+        for m in &misses {
+            let _ = writeln!(md, "- {m}");
+        }
+    }
+    io(fs::write(dir.join("report.md"), &md), &dir)?;
+    io(fs::write(dir.join("results.jsonl"), &results), &dir)?;
+    print!("{md}");
+    println!("\nreport: {}", dir.join("report.md").display());
+    Ok(())
+}
