@@ -180,6 +180,12 @@ pub fn spd_inverse(ctx: &mut Ctx, m: &[Vec<Id>]) -> Vec<Vec<Id>> {
     let n = m.len();
     let zero = ctx.int(0);
     let one = ctx.int(1);
+    // For a dense M the factors are sharing barriers, so every pivot
+    // reciprocal, multiplier and entry of L⁻¹ and M⁻¹ is computed once (one
+    // `let`) instead of being flattened into every product that uses it.
+    // A diagonal M keeps exact cancellation (M⁻¹·M folds) and costs nothing.
+    let dense = (0..n).any(|i| (0..n).any(|j| i != j && !ctx.is_zero(m[i][j])));
+    let share = |ctx: &mut Ctx, e: Id| if dense { ctx.share(e) } else { e };
     let mut l = vec![vec![zero; n]; n];
     let mut d = vec![zero; n];
     for j in 0..n {
@@ -191,7 +197,8 @@ pub fn spd_inverse(ctx: &mut Ctx, m: &[Vec<Id>]) -> Vec<Vec<Id>> {
             }
         }
         let s = ctx.add(&sub);
-        d[j] = ctx.sub(m[j][j], s);
+        let dj = ctx.sub(m[j][j], s);
+        d[j] = share(ctx, dj);
         l[j][j] = one;
         for i in j + 1..n {
             let mut sub = Vec::new();
@@ -221,10 +228,17 @@ pub fn spd_inverse(ctx: &mut Ctx, m: &[Vec<Id>]) -> Vec<Vec<Id>> {
                 }
             }
             let s = ctx.add(&terms);
-            x[i][j] = ctx.neg(s);
+            let v = ctx.neg(s);
+            x[i][j] = share(ctx, v);
         }
     }
-    let dinv: Vec<Id> = d.iter().map(|&di| ctx.pow(di, -1)).collect();
+    let dinv: Vec<Id> = d
+        .iter()
+        .map(|&di| {
+            let v = ctx.pow(di, -1);
+            share(ctx, v)
+        })
+        .collect();
     let mut inv = vec![vec![zero; n]; n];
     for i in 0..n {
         for j in i..n {
@@ -235,6 +249,7 @@ pub fn spd_inverse(ctx: &mut Ctx, m: &[Vec<Id>]) -> Vec<Vec<Id>> {
                 }
             }
             let v = ctx.add(&terms);
+            let v = share(ctx, v);
             inv[i][j] = v;
             inv[j][i] = v;
         }
