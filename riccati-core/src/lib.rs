@@ -34,6 +34,7 @@ pub mod model;
 pub mod module;
 pub mod parse;
 pub mod rational;
+pub mod rng;
 pub mod system;
 
 use proc_macro2::{Span, TokenStream};

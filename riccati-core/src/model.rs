@@ -11,6 +11,7 @@ use crate::error::{Error, Errors};
 use crate::expr::{Ctx, Evaluator, Id};
 use crate::parse::{ArmDef, Expr, Value};
 use crate::rational::Rational;
+use crate::rng::Rng;
 
 /// A diagonal or full weight matrix (Q or R), as numbers.
 #[derive(Clone, Debug, PartialEq)]
@@ -124,23 +125,6 @@ fn reserved_reason(name: &str) -> Option<String> {
         return Some(format!("`{name}` is reserved"));
     }
     None
-}
-
-/// Deterministic points for numeric identity checks (symmetry).
-pub(crate) struct Rng(u64);
-
-impl Rng {
-    pub(crate) fn new(seed: u64) -> Rng {
-        Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
-    }
-
-    /// Uniform in [lo, hi).
-    pub(crate) fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        lo + (hi - lo) * ((self.0 >> 11) as f64 / (1u64 << 53) as f64)
-    }
 }
 
 /// Whether two expressions agree at a few deterministic points (relative 1e-12).

@@ -110,13 +110,8 @@ fn mdot_minus_2c_is_skew_symmetric() {
             }
         }
         let ev = Evaluator::new(&m.ctx, &outs);
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut rand = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 6.0 - 3.0
-        };
+        let mut rng = riccati_core::rng::Rng::new(0x2545_f491_4f6c_dd1d);
+        let mut rand = || rng.uniform(-3.0, 3.0);
         let mut params: HashMap<usize, f64> = HashMap::new();
         for (k, (_, v)) in m.params.iter().enumerate() {
             params.insert(k, *v);

@@ -17,20 +17,10 @@ use std::process::ExitCode;
 
 use generated::arm::{Function, Inputs};
 use generated::registry::ARMS;
+use riccati_core::rng::Rng;
 
 /// Number of sample states per model.
 pub const SAMPLES: usize = 240;
-
-struct Rng(u64);
-
-impl Rng {
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        lo + (hi - lo) * ((self.0 >> 11) as f64 / (1u64 << 53) as f64)
-    }
-}
 
 /// The sampling box of each state coordinate, `(lo, hi)`, and its description.
 fn sample_box(name: &str, dof: usize) -> (Vec<(f64, f64)>, String) {
@@ -85,7 +75,7 @@ fn export(
         let nr = ns * (ns + 1) / 2;
         let (bounds, box_text) = sample_box(&model.name, n);
         let module = riccati_core::module::generate(&mut model);
-        let mut rng = Rng(0x9E37_79B9_7F4A_7C15 ^ model.name.len() as u64);
+        let mut rng = Rng::new(model.name.len() as u64);
         let mut samples = Vec::new();
         for k in 0..SAMPLES {
             let paper = model.name == "cylindrical";

@@ -239,8 +239,7 @@ fn machine() -> String {
 /// `cargo xtask bench`.
 pub fn bench() -> Result<(), TaskError> {
     let root = workspace_root();
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let status = std::process::Command::new(&cargo)
+    let status = crate::cargo_command()
         .args([
             "run",
             "--quiet",
@@ -250,7 +249,6 @@ pub fn bench() -> Result<(), TaskError> {
             "--",
             "bench-prepare",
         ])
-        .current_dir(&root)
         .status()
         .map_err(|e| TaskError::Other(format!("bench-prepare: {e}")))?;
     if !status.success() {
@@ -258,9 +256,8 @@ pub fn bench() -> Result<(), TaskError> {
             "preparing the benchmark models failed".into(),
         ));
     }
-    let out = std::process::Command::new(&cargo)
+    let out = crate::cargo_command()
         .args(["run", "--quiet", "--release", "--package", "bench"])
-        .current_dir(&root)
         .output()
         .map_err(|e| TaskError::Other(format!("bench: {e}")))?;
     if !out.status.success() {

@@ -845,13 +845,8 @@ pub fn compare(
     }
 
     // Sample states.
-    let mut seed = 0x2545_F491_4F6C_DD1Du64;
-    let mut uniform = |lo: f64, hi: f64| {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        lo + (hi - lo) * ((seed >> 11) as f64 / (1u64 << 53) as f64)
-    };
+    let mut rng = riccati_core::rng::Rng::new(0x2545_F491_4F6C_DD1D);
+    let mut uniform = |lo: f64, hi: f64| rng.uniform(lo, hi);
     let t_sym = ctx.symbol("t");
     let s_syms: Vec<Sym> = sys
         .s_packed

@@ -258,15 +258,21 @@ pub fn generate_model_file(
     Ok(all)
 }
 
+/// `cargo` (the one running this task, when known) in the workspace root.
+pub fn cargo_command() -> std::process::Command {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let mut cmd = std::process::Command::new(cargo);
+    cmd.current_dir(workspace_root());
+    cmd
+}
+
 /// `cargo xtask test`: the whole test suite (the README's test command).
 /// Runs `cargo test --workspace`; later stages (CasADi verification) are
 /// added here so CI and users run exactly one command.
 pub fn run_tests() -> Result<(), TaskError> {
-    let root = workspace_root();
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let status = std::process::Command::new(&cargo)
+    let status = crate::cargo_command()
         .args(["test", "--workspace", "--all-targets"])
-        .current_dir(&root)
         .status()
         .map_err(|e| TaskError::Other(format!("running `{cargo} test`: {e}")))?;
     if !status.success() {
@@ -274,9 +280,8 @@ pub fn run_tests() -> Result<(), TaskError> {
             "`cargo test --workspace --all-targets` failed".into(),
         ));
     }
-    let status = std::process::Command::new(&cargo)
+    let status = crate::cargo_command()
         .args(["test", "--workspace", "--doc"])
-        .current_dir(&root)
         .status()
         .map_err(|e| TaskError::Other(format!("running `{cargo} test --doc`: {e}")))?;
     if !status.success() {
@@ -353,8 +358,7 @@ pub fn verify(model: Option<&str>) -> Result<(), TaskError> {
     let root = workspace_root();
     let python = ensure_venv()?;
     let out = root.join("target/verify");
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let mut cmd = std::process::Command::new(&cargo);
+    let mut cmd = crate::cargo_command();
     cmd.args([
         "run",
         "--quiet",
@@ -412,9 +416,7 @@ pub fn verify(model: Option<&str>) -> Result<(), TaskError> {
 }
 
 fn cargo_run(bin: &str, args: &[String]) -> Result<(), TaskError> {
-    let root = workspace_root();
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let status = std::process::Command::new(&cargo)
+    let status = crate::cargo_command()
         .args([
             "run",
             "--quiet",
@@ -426,7 +428,6 @@ fn cargo_run(bin: &str, args: &[String]) -> Result<(), TaskError> {
             "--",
         ])
         .args(args)
-        .current_dir(&root)
         .status()
         .map_err(|e| TaskError::Other(format!("running {bin}: {e}")))?;
     if status.success() {
