@@ -26,10 +26,12 @@ pub struct Module {
     pub riccati_len: usize,
 }
 
-/// Lints allowed on every generated module: a model constant near π is the
-/// user's, not a typo (`approx_constant`), and macro-expanded tokens carry
-/// one call-site span, which `possible_missing_comma` misreads.
-pub const MODULE_ALLOWS: &str = "clippy::approx_constant, clippy::possible_missing_comma";
+/// Lints allowed on every generated module: a user who drops the file into a
+/// binary and calls only some functions should not be warned about the rest
+/// (`dead_code`); a model constant near π is the user's, not a typo
+/// (`approx_constant`); and macro-expanded tokens carry one call-site span,
+/// which `possible_missing_comma` misreads.
+pub const MODULE_ALLOWS: &str = "dead_code, clippy::approx_constant, clippy::possible_missing_comma";
 
 fn sym_of(ctx: &Ctx, id: Id) -> Sym {
     match ctx.node(id) {
