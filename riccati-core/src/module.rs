@@ -31,7 +31,8 @@ pub struct Module {
 /// (`dead_code`); a model constant near π is the user's, not a typo
 /// (`approx_constant`); and macro-expanded tokens carry one call-site span,
 /// which `possible_missing_comma` misreads.
-pub const MODULE_ALLOWS: &str = "dead_code, clippy::approx_constant, clippy::possible_missing_comma";
+pub const MODULE_ALLOWS: &str =
+    "dead_code, clippy::approx_constant, clippy::possible_missing_comma";
 
 fn sym_of(ctx: &Ctx, id: Id) -> Sym {
     match ctx.node(id) {
