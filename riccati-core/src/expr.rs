@@ -240,6 +240,14 @@ impl Ctx {
         }
     }
 
+    /// The symbol behind a node, if it is a symbol.
+    pub fn as_sym(&self, id: Id) -> Option<Sym> {
+        match self.node(id) {
+            Node::Sym(s) => Some(*s),
+            _ => None,
+        }
+    }
+
     /// Whether a node is the exact constant zero.
     pub fn is_zero(&self, id: Id) -> bool {
         self.as_const(id).is_some_and(Rational::is_zero)

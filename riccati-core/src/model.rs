@@ -684,10 +684,7 @@ pub fn christoffel(ctx: &mut Ctx, mass: &[Vec<Id>], q: &[Id], dq: &[Id]) -> Vec<
     let n = q.len();
     let syms: Vec<_> = q
         .iter()
-        .map(|&id| match ctx.node(id) {
-            crate::expr::Node::Sym(s) => *s,
-            _ => unreachable!("joints are symbols"),
-        })
+        .map(|&id| ctx.as_sym(id).expect("joints are symbols"))
         .collect();
     // dm[i][j][k] = ∂M_ij/∂q_k
     let mut dm: HashMap<(usize, usize, usize), Id> = HashMap::new();

@@ -8,7 +8,7 @@ use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote};
 
 use crate::codegen::{emit_fn, lit, signed_lit, EmittedFn, FnSpec, Input, OpCount, Shape};
-use crate::expr::{Ctx, Id, Node, Sym};
+use crate::expr::{Ctx, Id, Sym};
 use crate::model::{Model, Weight};
 use crate::system::{names, packed_index, System};
 
@@ -35,10 +35,7 @@ pub const MODULE_ALLOWS: &str =
     "dead_code, clippy::approx_constant, clippy::possible_missing_comma";
 
 fn sym_of(ctx: &Ctx, id: Id) -> Sym {
-    match ctx.node(id) {
-        Node::Sym(s) => *s,
-        _ => unreachable!("inputs are symbols"),
-    }
+    ctx.as_sym(id).expect("inputs are symbols")
 }
 
 struct Inputs<'a> {

@@ -94,17 +94,12 @@ pub struct System {
     pub control_jacobian: Vec<Vec<Id>>,
 }
 
-/// The symbol behind a symbol node.
-fn sym(ctx: &Ctx, id: Id) -> crate::expr::Sym {
-    match ctx.node(id) {
-        crate::expr::Node::Sym(s) => *s,
-        _ => unreachable!("inputs are symbols"),
-    }
-}
-
 /// `[∂fᵢ/∂vⱼ]` by symbolic differentiation on the DAG.
 pub fn jacobian(ctx: &mut Ctx, f: &[Id], vars: &[Id]) -> Vec<Vec<Id>> {
-    let syms: Vec<_> = vars.iter().map(|&v| sym(ctx, v)).collect();
+    let syms: Vec<_> = vars
+        .iter()
+        .map(|&v| ctx.as_sym(v).expect("variables are symbols"))
+        .collect();
     f.iter()
         .map(|&fi| syms.iter().map(|&s| ctx.diff(fi, s)).collect())
         .collect()

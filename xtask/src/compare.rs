@@ -446,10 +446,7 @@ fn errors(ctx: &mut Ctx, a: Id, b: Id, envs: &[Vec<f64>]) -> (f64, f64) {
 fn coefficients(ctx: &mut Ctx, e: Id, s: &[Id], names: &[String]) -> Vec<(String, Id)> {
     let syms: Vec<Sym> = s
         .iter()
-        .map(|&id| match ctx.node(id) {
-            Node::Sym(x) => *x,
-            _ => unreachable!(),
-        })
+        .map(|&id| ctx.as_sym(id).expect("S entries are symbols"))
         .collect();
     let zero = ctx.int(0);
     let at_zero: HashMap<Sym, Id> = syms.iter().map(|&x| (x, zero)).collect();
@@ -505,13 +502,9 @@ pub fn compare(
 
     // Generated side: parameters and weights by their exact defaults.
     let mut subst: HashMap<Sym, Id> = HashMap::new();
-    let sym_of = |ctx: &Ctx, id: Id| match ctx.node(id) {
-        Node::Sym(s) => Some(*s),
-        _ => None,
-    };
     for (i, (_, v)) in model.params.iter().enumerate() {
         let c = ctx.num(exact_default(*v));
-        if let Some(s) = sym_of(ctx, model.p[i]) {
+        if let Some(s) = ctx.as_sym(model.p[i]) {
             subst.insert(s, c);
         }
     }
@@ -522,7 +515,7 @@ pub fn compare(
         let dense = w.dense();
         for (i, row) in ids.iter().enumerate() {
             for (j, &id) in row.iter().enumerate() {
-                if let Some(s) = sym_of(ctx, id) {
+                if let Some(s) = ctx.as_sym(id) {
                     let c = ctx.num(exact_default(dense[i][j]));
                     subst.insert(s, c);
                 }
@@ -537,7 +530,7 @@ pub fn compare(
     for (i, (name, _)) in model.params.iter().enumerate() {
         known.insert(
             name.clone(),
-            subst[&sym_of(ctx, model.p[i]).expect("param symbol")],
+            subst[&ctx.as_sym(model.p[i]).expect("param symbol")],
         );
     }
 
@@ -775,7 +768,7 @@ pub fn compare(
 
     // Generated side, numeric; x_ref = reference(t).
     for (i, &id) in sys.x_ref.iter().enumerate() {
-        if let (Some(s), Some(&r)) = (sym_of(ctx, id), reference_ids.get(i)) {
+        if let (Some(s), Some(&r)) = (ctx.as_sym(id), reference_ids.get(i)) {
             subst.insert(s, r);
         }
     }
@@ -851,17 +844,17 @@ pub fn compare(
     let s_syms: Vec<Sym> = sys
         .s_packed
         .iter()
-        .map(|&id| sym_of(ctx, id).expect("S symbol"))
+        .map(|&id| ctx.as_sym(id).expect("S symbol"))
         .collect();
     let q_syms: Vec<Sym> = model
         .q
         .iter()
-        .map(|&id| sym_of(ctx, id).expect("q"))
+        .map(|&id| ctx.as_sym(id).expect("q"))
         .collect();
     let dq_syms: Vec<Sym> = model
         .dq
         .iter()
-        .map(|&id| sym_of(ctx, id).expect("dq"))
+        .map(|&id| ctx.as_sym(id).expect("dq"))
         .collect();
     let envs: Vec<Vec<f64>> = (0..SAMPLES)
         .map(|_| {
