@@ -37,14 +37,19 @@ def weight_symbols(name, kind, n):
         w = ca.SX.sym(name, n)
         return ca.diag(w), w
     w = ca.SX.sym(name, n * (n + 1) // 2)
+    return symmetric(w, n), w
+
+
+def symmetric(packed, n):
+    """The symmetric n x n matrix whose row-major upper triangle is `packed`."""
     m = ca.SX(n, n)
     k = 0
     for i in range(n):
         for j in range(i, n):
-            m[i, j] = w[k]
-            m[j, i] = w[k]
+            m[i, j] = packed[k]
+            m[j, i] = packed[k]
             k += 1
-    return m, w
+    return m
 
 
 def weight_values(kind, dense):
@@ -93,13 +98,7 @@ def build(model, prefix=""):
     x_ref = ca.SX.sym("x_ref", ns)
     u = ca.SX.sym("u", n)
     s = ca.SX.sym("s", nr)
-    S = ca.SX(ns, ns)
-    k = 0
-    for i in range(ns):
-        for j in range(i, ns):
-            S[i, j] = s[k]
-            S[j, i] = s[k]
-            k += 1
+    S = symmetric(s, ns)
 
     Minv = ca.solve(M, ca.SX.eye(n))
     A = ca.vertcat(ca.horzcat(ca.SX(n, n), ca.SX.eye(n)), ca.horzcat(ca.SX(n, n), -ca.solve(M, C)))
