@@ -239,8 +239,8 @@ fn machine() -> String {
 /// `cargo xtask bench`.
 pub fn bench() -> Result<(), TaskError> {
     let root = workspace_root();
-    let status = crate::cargo_command()
-        .args([
+    crate::run_checked(
+        crate::cargo_command().args([
             "run",
             "--quiet",
             "--release",
@@ -248,14 +248,10 @@ pub fn bench() -> Result<(), TaskError> {
             "xtask",
             "--",
             "bench-prepare",
-        ])
-        .status()
-        .map_err(|e| TaskError::Other(format!("bench-prepare: {e}")))?;
-    if !status.success() {
-        return Err(TaskError::Other(
-            "preparing the benchmark models failed".into(),
-        ));
-    }
+        ]),
+        "bench-prepare",
+        "preparing the benchmark models failed".to_string(),
+    )?;
     let out = crate::cargo_command()
         .args(["run", "--quiet", "--release", "--package", "bench"])
         .output()

@@ -266,29 +266,38 @@ pub fn cargo_command() -> std::process::Command {
     cmd
 }
 
+/// Runs `cmd` to completion: `Err("{what}: {io error}")` when it cannot
+/// start, `Err(failed)` when it exits unsuccessfully.
+pub fn run_checked(
+    cmd: &mut std::process::Command,
+    what: &str,
+    failed: String,
+) -> Result<(), TaskError> {
+    let status = cmd
+        .status()
+        .map_err(|e| TaskError::Other(format!("{what}: {e}")))?;
+    if status.success() {
+        Ok(())
+    } else {
+        Err(TaskError::Other(failed))
+    }
+}
+
 /// `cargo xtask test`: the whole test suite (the README's test command).
 /// Runs `cargo test --workspace`; later stages (CasADi verification) are
 /// added here so CI and users run exactly one command.
 pub fn run_tests() -> Result<(), TaskError> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let status = crate::cargo_command()
-        .args(["test", "--workspace", "--all-targets"])
-        .status()
-        .map_err(|e| TaskError::Other(format!("running `{cargo} test`: {e}")))?;
-    if !status.success() {
-        return Err(TaskError::Other(
-            "`cargo test --workspace --all-targets` failed".into(),
-        ));
-    }
-    let status = crate::cargo_command()
-        .args(["test", "--workspace", "--doc"])
-        .status()
-        .map_err(|e| TaskError::Other(format!("running `{cargo} test --doc`: {e}")))?;
-    if !status.success() {
-        return Err(TaskError::Other(
-            "`cargo test --workspace --doc` failed".into(),
-        ));
-    }
+    run_checked(
+        crate::cargo_command().args(["test", "--workspace", "--all-targets"]),
+        &format!("running `{cargo} test`"),
+        "`cargo test --workspace --all-targets` failed".to_string(),
+    )?;
+    run_checked(
+        crate::cargo_command().args(["test", "--workspace", "--doc"]),
+        &format!("running `{cargo} test --doc`"),
+        "`cargo test --workspace --doc` failed".to_string(),
+    )?;
     verify(None)
 }
 
@@ -387,54 +396,47 @@ pub fn verify(model: Option<&str>) -> Result<(), TaskError> {
         .map(str::to_string)
         .collect();
     let script_dir = root.join("tests/casadi");
-    let status = std::process::Command::new(&python)
-        .arg(script_dir.join("test_verify.py"))
-        .arg(&files[0])
-        .current_dir(&script_dir)
-        .status()
-        .map_err(|e| TaskError::Other(format!("running test_verify.py: {e}")))?;
-    if !status.success() {
-        return Err(TaskError::Other(
-            "the CasADi script's self-test failed".into(),
-        ));
-    }
-    let status = std::process::Command::new(&python)
-        .arg(script_dir.join("verify.py"))
-        .arg("--report")
-        .arg(out.join("report.md"))
-        .args(&files)
-        .current_dir(&script_dir)
-        .status()
-        .map_err(|e| TaskError::Other(format!("running verify.py: {e}")))?;
-    if !status.success() {
-        return Err(TaskError::Other(format!(
+    run_checked(
+        std::process::Command::new(&python)
+            .arg(script_dir.join("test_verify.py"))
+            .arg(&files[0])
+            .current_dir(&script_dir),
+        "running test_verify.py",
+        "the CasADi script's self-test failed".to_string(),
+    )?;
+    run_checked(
+        std::process::Command::new(&python)
+            .arg(script_dir.join("verify.py"))
+            .arg("--report")
+            .arg(out.join("report.md"))
+            .args(&files)
+            .current_dir(&script_dir),
+        "running verify.py",
+        format!(
             "CasADi verification failed; see {}",
             out.join("report.md").display()
-        )));
-    }
+        ),
+    )?;
     Ok(())
 }
 
 fn cargo_run(bin: &str, args: &[String]) -> Result<(), TaskError> {
-    let status = crate::cargo_command()
-        .args([
-            "run",
-            "--quiet",
-            "--release",
-            "--package",
-            "simulate",
-            "--bin",
-            bin,
-            "--",
-        ])
-        .args(args)
-        .status()
-        .map_err(|e| TaskError::Other(format!("running {bin}: {e}")))?;
-    if status.success() {
-        Ok(())
-    } else {
-        Err(TaskError::Other(format!("`{bin}` failed")))
-    }
+    run_checked(
+        crate::cargo_command()
+            .args([
+                "run",
+                "--quiet",
+                "--release",
+                "--package",
+                "simulate",
+                "--bin",
+                bin,
+                "--",
+            ])
+            .args(args),
+        &format!("running {bin}"),
+        format!("`{bin}` failed"),
+    )
 }
 
 /// `cargo xtask reproduce`: checks the generated code is fresh, runs the
