@@ -113,6 +113,8 @@ pub struct ArmInfo {
     pub eval_default: fn(Function, &Inputs<'_>) -> Option<Vec<f64>>,
     /// The default Q and R as dense row-major matrices.
     pub weights_default: fn() -> (Vec<f64>, Vec<f64>),
+    /// Whether the module has the Jacobian functions (`jacobians: true`).
+    pub jacobians: bool,
 }
 
 /// A weight field of `Params` (diagonal `[f64; N]` or full `[[f64; N]; N]`) as a dense row-major matrix.
@@ -157,7 +159,16 @@ pub fn flatten<const C: usize>(m: &[[f64; C]]) -> Vec<f64> {
 /// Implements [`Arm`] for a generated module: `impl_arm!(Cylindrical, cylindrical);`.
 #[macro_export]
 macro_rules! impl_arm {
+    (@jac true, $e:expr) => {
+        $e
+    };
+    (@jac false, $e:expr) => {
+        return None
+    };
     ($ty:ident, $m:ident) => {
+        $crate::impl_arm!($ty, $m, true);
+    };
+    ($ty:ident, $m:ident, $jac:tt) => {
         #[doc = concat!("`crate::", stringify!($m), "` as an [`Arm`](crate::arm::Arm).")]
         pub struct $ty;
 
@@ -190,13 +201,11 @@ macro_rules! impl_arm {
                     Function::Dynamics => m::dynamics(p, x, u()?).to_vec(),
                     Function::RiccatiRhs => m::riccati_rhs(p, x, s()?).to_vec(),
                     Function::Control => m::control(p, x, x_ref()?, s()?).to_vec(),
-                    Function::RiccatiJacobianS => flatten(&m::riccati_jacobian_s(p, x, s()?)),
-                    Function::RiccatiJacobianX => flatten(&m::riccati_jacobian_x(p, x, s()?)),
-                    Function::DynamicsJacobianX => flatten(&m::dynamics_jacobian(p, x, u()?).0),
-                    Function::DynamicsJacobianU => flatten(&m::dynamics_jacobian(p, x, u()?).1),
-                    Function::ControlJacobian => {
-                        flatten(&m::control_jacobian(p, x, x_ref()?, s()?))
-                    }
+                    Function::RiccatiJacobianS => $crate::impl_arm!(@jac $jac, flatten(&m::riccati_jacobian_s(p, x, s()?))),
+                    Function::RiccatiJacobianX => $crate::impl_arm!(@jac $jac, flatten(&m::riccati_jacobian_x(p, x, s()?))),
+                    Function::DynamicsJacobianX => $crate::impl_arm!(@jac $jac, flatten(&m::dynamics_jacobian(p, x, u()?).0)),
+                    Function::DynamicsJacobianU => $crate::impl_arm!(@jac $jac, flatten(&m::dynamics_jacobian(p, x, u()?).1)),
+                    Function::ControlJacobian => $crate::impl_arm!(@jac $jac, flatten(&m::control_jacobian(p, x, x_ref()?, s()?))),
                 })
             }
         }

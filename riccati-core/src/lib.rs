@@ -30,11 +30,13 @@ pub mod codegen;
 pub mod error;
 pub mod export;
 pub mod expr;
+pub mod kinematics;
 pub mod model;
 pub mod module;
 pub mod parse;
 pub mod rational;
 pub mod rng;
+pub mod simplify;
 pub mod system;
 
 use proc_macro2::{Span, TokenStream};

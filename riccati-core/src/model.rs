@@ -8,10 +8,12 @@ use std::collections::HashMap;
 use proc_macro2::{Ident, Span};
 
 use crate::error::{Error, Errors};
-use crate::expr::{Ctx, Evaluator, Id};
+use crate::expr::{Ctx, Evaluator, Id, Sym};
+use crate::kinematics::{self, KinDef, Lower};
 use crate::parse::{ArmDef, Expr, Value};
 use crate::rational::Rational;
 use crate::rng::Rng;
+use crate::simplify::simplify;
 
 /// A diagonal or full weight matrix (Q or R), as numbers.
 #[derive(Clone, Debug, PartialEq)]
@@ -49,6 +51,79 @@ pub struct SourceText {
     pub gravity: Option<Vec<String>>,
     /// `potential` as written, if given.
     pub potential: Option<String>,
+    /// The `kinematics` block as written, if given.
+    pub kinematics: Option<KinSource>,
+}
+
+/// A `kinematics` block's entries as written.
+#[derive(Clone, Debug, Default)]
+pub struct KinSource {
+    /// `gravity` entries.
+    pub gravity: Vec<String>,
+    /// `dh_standard`, `dh_modified` or `urdf`.
+    pub convention: String,
+    /// One per link.
+    pub links: Vec<LinkSource>,
+}
+
+/// One link's entries as written (lists are flattened; absent ones empty).
+#[derive(Clone, Debug, Default)]
+pub struct LinkSource {
+    /// `revolute` or `prismatic`.
+    pub joint: String,
+    /// `[a, alpha, d, theta]`
+    pub dh: Vec<String>,
+    /// `xyz`
+    pub xyz: Vec<String>,
+    /// `rpy`
+    pub rpy: Vec<String>,
+    /// `axis`
+    pub axis: Vec<String>,
+    /// `mass`
+    pub mass: String,
+    /// `com` (`["0", "0", "0"]` when left out)
+    pub com: Vec<String>,
+    /// `[ixx, ixy, ixz, iyy, iyz, izz]` (zeros when left out)
+    pub inertia: Vec<String>,
+}
+
+fn texts(v: &Option<Value>, default: &[&str]) -> Vec<String> {
+    match v {
+        Some(Value::List(items, _)) => items
+            .iter()
+            .map(|it| match it {
+                Value::Expr(_, t) => t.clone(),
+                Value::List(..) => String::from("?"),
+            })
+            .collect(),
+        Some(Value::Expr(_, t)) => vec![t.clone()],
+        None => default.iter().map(|s| s.to_string()).collect(),
+    }
+}
+
+fn kinematics_source(k: &KinDef) -> KinSource {
+    KinSource {
+        gravity: texts(&Some(k.gravity.clone()), &[]),
+        convention: k.convention.0.name().to_string(),
+        links: k
+            .links
+            .0
+            .iter()
+            .map(|l| LinkSource {
+                joint: match l.joint.0 {
+                    kinematics::JointType::Revolute => "revolute".into(),
+                    kinematics::JointType::Prismatic => "prismatic".into(),
+                },
+                dh: texts(&l.dh, &[]),
+                xyz: texts(&l.xyz, &["0", "0", "0"]),
+                rpy: texts(&l.rpy, &["0", "0", "0"]),
+                axis: texts(&l.axis, &[]),
+                mass: texts(&Some(l.mass.clone()), &[]).concat(),
+                com: texts(&l.com, &["0", "0", "0"]),
+                inertia: texts(&l.inertia, &["0"; 6]),
+            })
+            .collect(),
+    }
 }
 
 /// A validated arm: symbolic M(q), C(q, q̇), G(q) and numeric defaults.
@@ -85,6 +160,8 @@ pub struct Model {
     pub coriolis_derived: bool,
     /// Entries as written.
     pub source: SourceText,
+    /// Whether the Jacobian functions are emitted (`jacobians:` field).
+    pub jacobians: bool,
 }
 
 impl Model {
@@ -155,6 +232,29 @@ struct Lowerer<'a> {
     joints: &'a [String],
     velocities: &'a [String],
     params: &'a [String],
+    /// The symbol `pi` resolves to (kinematics blocks only).
+    pi: Option<Id>,
+}
+
+struct KinLowerer<'a, 'b> {
+    low: &'b mut Lowerer<'a>,
+    pi: Sym,
+    joints: Vec<Id>,
+}
+
+impl Lower for KinLowerer<'_, '_> {
+    fn ctx(&mut self) -> &mut Ctx {
+        self.low.ctx
+    }
+    fn lower(&mut self, e: &Expr) -> Result<Id, Error> {
+        self.low.lower(e, Scope::Positions)
+    }
+    fn pi(&self) -> Sym {
+        self.pi
+    }
+    fn joints(&self) -> Vec<Id> {
+        self.joints.clone()
+    }
 }
 
 impl Lowerer<'_> {
@@ -174,6 +274,9 @@ impl Lowerer<'_> {
                 let is_joint = self.joints.contains(&name);
                 let is_vel = self.velocities.contains(&name);
                 let is_param = self.params.contains(&name);
+                if let (Some(pi), "pi", false) = (self.pi, name.as_str(), is_param || is_joint) {
+                    return Ok(pi);
+                }
                 match scope {
                     Scope::Constants if is_joint || is_vel || is_param => {
                         return Err(Error::new(
@@ -506,6 +609,7 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         joints: &joints,
         velocities: &velocities,
         params: &params,
+        pi: None,
     };
 
     let mut param_values = Vec::new();
@@ -526,32 +630,52 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
 
     // M(q)
     let mut mass = Vec::new();
-    match matrix(&def.mass.value, n, "mass", &joint_unit) {
-        Ok(rows) => {
-            source.mass = rows
-                .iter()
-                .map(|r| r.iter().map(|(_, t)| t.to_string()).collect())
-                .collect();
-            let mut ok = true;
-            for row in &rows {
-                let mut out = Vec::new();
-                for (e, _) in row {
-                    match low.lower(e, Scope::Positions) {
-                        Ok(id) => out.push(id),
-                        Err(er) => {
-                            errs.push(er);
-                            ok = false;
+    let mut potential = None;
+    if let Some(kin) = &def.kinematics {
+        let pi_sym = low.ctx.symbol("π");
+        low.pi = Some(low.ctx.var(pi_sym));
+        let mut kl = KinLowerer {
+            joints: q.clone(),
+            low: &mut low,
+            pi: pi_sym,
+        };
+        match kinematics::derive(&mut kl, &kin.value) {
+            Ok(d) => {
+                mass = d.mass;
+                potential = Some(d.potential);
+                source.kinematics = Some(kinematics_source(&kin.value));
+            }
+            Err(e) => errs.extend(e),
+        }
+        low.pi = None;
+    }
+    if let Some(def_mass) = &def.mass {
+        match matrix(&def_mass.value, n, "mass", &joint_unit) {
+            Ok(rows) => {
+                source.mass = rows
+                    .iter()
+                    .map(|r| r.iter().map(|(_, t)| t.to_string()).collect())
+                    .collect();
+                let mut ok = true;
+                for row in &rows {
+                    let mut out = Vec::new();
+                    for (e, _) in row {
+                        match low.lower(e, Scope::Positions) {
+                            Ok(id) => out.push(id),
+                            Err(er) => {
+                                errs.push(er);
+                                ok = false;
+                            }
                         }
                     }
+                    mass.push(out);
                 }
-                mass.push(out);
-            }
-            if ok {
-                for i in 0..n {
-                    for j in 0..i {
-                        let (a, b) = (mass[i][j], mass[j][i]);
-                        if a != b && !numerically_equal(low.ctx, a, b) {
-                            errs.push(Error::new(
+                if ok {
+                    for i in 0..n {
+                        for j in 0..i {
+                            let (a, b) = (mass[i][j], mass[j][i]);
+                            if a != b && !numerically_equal(low.ctx, a, b) {
+                                errs.push(Error::new(
                                 rows[i][j].0.span(),
                                 format!(
                                     "mass is not symmetric: mass[{i}][{j}] = {} but mass[{j}][{i}] = {}",
@@ -559,13 +683,14 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
                                     low.ctx.display(b)
                                 ),
                             ));
+                            }
+                            mass[i][j] = b;
                         }
-                        mass[i][j] = b;
                     }
                 }
             }
+            Err(e) => errs.push(e),
         }
-        Err(e) => errs.push(e),
     }
 
     // C(q, dq)
@@ -595,7 +720,6 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
 
     // G(q) or V(q)
     let mut gravity = Vec::new();
-    let mut potential = None;
     if let Some(g) = &def.gravity {
         match vector(&g.value, n, "gravity", &joint_unit) {
             Ok(items) => {
@@ -655,6 +779,17 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
             .collect();
         gravity = syms.iter().map(|s| ctx.diff(v, *s)).collect();
     }
+    if def.kinematics.is_some() {
+        // Derived entries are expanded (cos² → 1 − sin²) where that stays small.
+        for row in coriolis.iter_mut() {
+            for c in row.iter_mut() {
+                *c = simplify(&mut ctx, *c, kinematics::TERM_BUDGET);
+            }
+        }
+        for g in gravity.iter_mut() {
+            *g = simplify(&mut ctx, *g, kinematics::TERM_BUDGET);
+        }
+    }
     if let Some(f) = ctx.take_fault() {
         return Err(Errors::one(Error::new(def.span, f)));
     }
@@ -675,6 +810,7 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         potential,
         coriolis_derived,
         source,
+        jacobians: def.jacobians.as_ref().is_none_or(|f| f.value),
     })
 }
 

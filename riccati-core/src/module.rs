@@ -24,6 +24,8 @@ pub struct Module {
     pub stats: Vec<(String, OpCount)>,
     /// STATE·(STATE+1)/2.
     pub riccati_len: usize,
+    /// Whether the Jacobian functions are emitted.
+    pub jacobians: bool,
 }
 
 /// Lints allowed on every generated module: a user who drops the file into a
@@ -395,7 +397,16 @@ pub fn generate(model: &mut Model) -> Module {
         ),
     ];
     let mut fns: Vec<EmittedFn> = Vec::new();
+    let jacobian_fns = [
+        "riccati_jacobian_s",
+        "riccati_jacobian_x",
+        "dynamics_jacobian",
+        "control_jacobian",
+    ];
     for (spec, map) in specs {
+        if !model.jacobians && jacobian_fns.contains(&spec.name) {
+            continue;
+        }
         fns.push(emit_fn(ctx, map, spec));
     }
     let stats = fns.iter().map(|f| (f.name.clone(), f.ops)).collect();
@@ -499,12 +510,18 @@ pub fn generate(model: &mut Model) -> Module {
         model.joints.join(", ")
     ));
     mdocs.push(" State x = [q, q̇]; matrices are row-major `[row][col]`; S is packed as its row-major upper triangle.".into());
+    if !model.jacobians {
+        mdocs.push(
+            " Generated with `jacobians: false`: the four Jacobian functions are left out.".into(),
+        );
+    }
     Module {
         name: model.name.clone(),
         docs: mdocs,
         items,
         stats,
         riccati_len: nr,
+        jacobians: model.jacobians,
     }
 }
 
@@ -517,6 +534,7 @@ impl Module {
             items: TokenStream::new(),
             stats: Vec::new(),
             riccati_len: 0,
+            jacobians: false,
         }
     }
 

@@ -19,6 +19,7 @@ use proc_macro2::{Delimiter, Ident, Span, TokenStream, TokenTree};
 
 use crate::error::{Error, Errors};
 use crate::expr::{Func, MAX_EXPONENT};
+use crate::kinematics::{parse_kinematics, KinDef};
 use crate::rational::Rational;
 
 /// A parsed expression of the arm language, with the span of its token.
@@ -110,8 +111,11 @@ pub struct ArmDef {
     pub joints: Field<(Vec<Ident>, Span)>,
     /// `params: { name: number, .. }`
     pub params: Option<Field<Vec<(Ident, Expr)>>>,
-    /// `mass: [[..], ..]`
-    pub mass: Field<Value>,
+    /// `mass: [[..], ..]` (or `kinematics`)
+    pub mass: Option<Field<Value>>,
+    /// `kinematics: { .. }`: M and V derived from the chain (instead of
+    /// `mass`, `coriolis`, `gravity`, `potential`)
+    pub kinematics: Option<Field<KinDef>>,
     /// `coriolis: [[..], ..]` (optional: derived by Christoffel symbols)
     pub coriolis: Option<Field<Value>>,
     /// `gravity: [..]`
@@ -122,15 +126,20 @@ pub struct ArmDef {
     pub q_weight: Field<Value>,
     /// `r_weight: [..]` or `[[..], ..]`
     pub r_weight: Field<Value>,
+    /// `jacobians: true | false` (default true): whether to emit the four
+    /// Jacobian functions (they dominate size and compile time of large arms)
+    pub jacobians: Option<Field<bool>>,
     /// Span of the whole block (for errors about missing fields).
     pub span: Span,
 }
 
-const FIELDS: [&str; 9] = [
+const FIELDS: [&str; 11] = [
+    "jacobians",
     "name",
     "joints",
     "params",
     "mass",
+    "kinematics",
     "coriolis",
     "gravity",
     "potential",
@@ -140,7 +149,7 @@ const FIELDS: [&str; 9] = [
 
 /// Splits a token sequence at top-level commas. Each piece carries the span of
 /// the comma that ends it (or of `end` for the last), for errors about empty pieces.
-fn split_commas(tokens: Vec<TokenTree>, end: Span) -> Vec<(Vec<TokenTree>, Span)> {
+pub(crate) fn split_commas(tokens: Vec<TokenTree>, end: Span) -> Vec<(Vec<TokenTree>, Span)> {
     let mut out = Vec::new();
     let mut cur = Vec::new();
     for tt in tokens {
@@ -370,7 +379,48 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
             }
         }
     };
-    let mass = value_field("mass", true, &mut errs);
+    let kinematics = match take("kinematics") {
+        Some((_, key, v, vspan)) => match parse_kinematics(&v, vspan) {
+            Ok(value) => Some(Field { key, value }),
+            Err(e) => {
+                errs.extend(e);
+                None
+            }
+        },
+        None => None,
+    };
+    let jacobians = match take("jacobians") {
+        Some((_, key, v, vspan)) => match v.as_slice() {
+            [TokenTree::Ident(id)] if id == "true" || id == "false" => Some(Field {
+                key,
+                value: id == "true",
+            }),
+            [] => {
+                errs.push(Error::new(
+                    vspan,
+                    "expected `true` or `false` after `jacobians:`",
+                ));
+                None
+            }
+            [first, ..] => {
+                errs.push(Error::new(first.span(), "expected `true` or `false`"));
+                None
+            }
+        },
+        None => None,
+    };
+    let has_kin = take("kinematics").is_some();
+    let mass = value_field("mass", !has_kin, &mut errs);
+    if has_kin {
+        for other in ["mass", "coriolis", "gravity", "potential"] {
+            if let Some((_, key, ..)) = take(other) {
+                errs.push(Error::new(
+                    key.span(),
+                    format!("`{other}` is derived from `kinematics`; give one or the other"),
+                ));
+            }
+        }
+    }
     let coriolis = value_field("coriolis", false, &mut errs);
     let gravity = value_field("gravity", false, &mut errs);
     let q_weight = value_field("q_weight", true, &mut errs);
@@ -393,7 +443,7 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
             p.key.span(),
             "give either `gravity` or `potential`, not both",
         )),
-        (None, None) if take("gravity").is_none() && take("potential").is_none() => {
+        (None, None) if !has_kin && take("gravity").is_none() && take("potential").is_none() => {
             missing("`gravity` (or `potential`)", &mut errs)
         }
         _ => {}
@@ -401,18 +451,20 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
     if !errs.is_empty() {
         return Err(errs);
     }
-    match (name, joints, mass, q_weight, r_weight) {
-        (Some(name), Some(joints), Some(mass), Some(q_weight), Some(r_weight)) => Ok(ArmDef {
+    match (name, joints, q_weight, r_weight) {
+        (Some(name), Some(joints), Some(q_weight), Some(r_weight)) => Ok(ArmDef {
             docs,
             name,
             joints,
             params,
             mass,
+            kinematics,
             coriolis,
             gravity,
             potential,
             q_weight,
             r_weight,
+            jacobians,
             span: block_span,
         }),
         _ => Err(Errors::one(Error::new(

@@ -341,11 +341,23 @@ impl System {
         // Jacobians. A packed off-diagonal entry s_l stands for both S_ij and
         // S_ji, so ∂/∂s_l is the derivative of the packed map s ↦ Ṡ, which
         // counts both occurrences (what an implicit ODE solver needs).
-        let riccati_jacobian_s = jacobian(ctx, &riccati, &s_packed);
-        let riccati_jacobian_x = jacobian(ctx, &riccati, &x);
-        let dynamics_jacobian_x = jacobian(ctx, &dynamics, &x);
-        let dynamics_jacobian_u = jacobian(ctx, &dynamics, &u);
-        let control_jacobian = jacobian(ctx, &control, &x);
+        let (
+            riccati_jacobian_s,
+            riccati_jacobian_x,
+            dynamics_jacobian_x,
+            dynamics_jacobian_u,
+            control_jacobian,
+        ) = if model.jacobians {
+            (
+                jacobian(ctx, &riccati, &s_packed),
+                jacobian(ctx, &riccati, &x),
+                jacobian(ctx, &dynamics, &x),
+                jacobian(ctx, &dynamics, &u),
+                jacobian(ctx, &control, &x),
+            )
+        } else {
+            Default::default()
+        };
 
         System {
             dof: n,
