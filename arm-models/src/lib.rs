@@ -7,3 +7,8 @@
 
 include!("cylindrical.rs");
 include!("planar2.rs");
+include!("scara.rs");
+include!("puma560.rs");
+include!("ur5.rs");
+include!("panda.rs");
+include!("z1.rs");

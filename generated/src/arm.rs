@@ -52,6 +52,18 @@ impl Function {
         Function::ControlJacobian,
     ];
 
+    /// Whether this is one of the Jacobian functions (absent with `jacobians: false`).
+    pub fn is_jacobian(self) -> bool {
+        matches!(
+            self,
+            Function::RiccatiJacobianS
+                | Function::RiccatiJacobianX
+                | Function::DynamicsJacobianX
+                | Function::DynamicsJacobianU
+                | Function::ControlJacobian
+        )
+    }
+
     /// The name used in reports (`state_matrices.A` for a part of a pair).
     pub fn name(self) -> &'static str {
         match self {

@@ -34,3 +34,13 @@ pub mod registry;
 pub mod cylindrical;
 #[rustfmt::skip]
 pub mod planar2;
+#[rustfmt::skip]
+pub mod scara;
+#[rustfmt::skip]
+pub mod puma560;
+#[rustfmt::skip]
+pub mod ur5;
+#[rustfmt::skip]
+pub mod panda;
+#[rustfmt::skip]
+pub mod z1;

@@ -2,7 +2,12 @@
 //! An [`Arm`](crate::arm::Arm) implementation for every generated module, and the list of them.
 
 crate::impl_arm!(Cylindrical, cylindrical, true);
+crate::impl_arm!(Panda, panda, false);
 crate::impl_arm!(Planar2, planar2, true);
+crate::impl_arm!(Puma560, puma560, false);
+crate::impl_arm!(Scara, scara, true);
+crate::impl_arm!(Ur5, ur5, false);
+crate::impl_arm!(Z1, z1, false);
 
 /// Every generated arm, in model-file order.
 pub const ARMS: &[crate::arm::ArmInfo] = &[
@@ -17,6 +22,16 @@ pub const ARMS: &[crate::arm::ArmInfo] = &[
         jacobians: true,
     },
     crate::arm::ArmInfo {
+        name: "panda",
+        dof: crate::panda::DOF,
+        eval_default: |f, i| <Panda as crate::arm::Arm>::eval(&Default::default(), f, i),
+        weights_default: || {
+            let p = crate::panda::Params::default();
+            crate::arm::default_weights(&p.q_weight, &p.r_weight)
+        },
+        jacobians: false,
+    },
+    crate::arm::ArmInfo {
         name: "planar2",
         dof: crate::planar2::DOF,
         eval_default: |f, i| <Planar2 as crate::arm::Arm>::eval(&Default::default(), f, i),
@@ -25,5 +40,45 @@ pub const ARMS: &[crate::arm::ArmInfo] = &[
             crate::arm::default_weights(&p.q_weight, &p.r_weight)
         },
         jacobians: true,
+    },
+    crate::arm::ArmInfo {
+        name: "puma560",
+        dof: crate::puma560::DOF,
+        eval_default: |f, i| <Puma560 as crate::arm::Arm>::eval(&Default::default(), f, i),
+        weights_default: || {
+            let p = crate::puma560::Params::default();
+            crate::arm::default_weights(&p.q_weight, &p.r_weight)
+        },
+        jacobians: false,
+    },
+    crate::arm::ArmInfo {
+        name: "scara",
+        dof: crate::scara::DOF,
+        eval_default: |f, i| <Scara as crate::arm::Arm>::eval(&Default::default(), f, i),
+        weights_default: || {
+            let p = crate::scara::Params::default();
+            crate::arm::default_weights(&p.q_weight, &p.r_weight)
+        },
+        jacobians: true,
+    },
+    crate::arm::ArmInfo {
+        name: "ur5",
+        dof: crate::ur5::DOF,
+        eval_default: |f, i| <Ur5 as crate::arm::Arm>::eval(&Default::default(), f, i),
+        weights_default: || {
+            let p = crate::ur5::Params::default();
+            crate::arm::default_weights(&p.q_weight, &p.r_weight)
+        },
+        jacobians: false,
+    },
+    crate::arm::ArmInfo {
+        name: "z1",
+        dof: crate::z1::DOF,
+        eval_default: |f, i| <Z1 as crate::arm::Arm>::eval(&Default::default(), f, i),
+        weights_default: || {
+            let p = crate::z1::Params::default();
+            crate::arm::default_weights(&p.q_weight, &p.r_weight)
+        },
+        jacobians: false,
     },
 ];

@@ -70,8 +70,34 @@ pub fn model_fields(model: &Model, source_label: &str) -> String {
             m.iter().map(|r| nums(r)).collect::<Vec<_>>().join(", ")
         )
     };
+    let kinematics = src.kinematics.as_ref().map_or("null".into(), |k| {
+        let links: Vec<String> = k
+            .links
+            .iter()
+            .map(|l| {
+                format!(
+                    "{{\"joint\": {}, \"dh\": {}, \"xyz\": {}, \"rpy\": {}, \"axis\": {}, \"mass\": {}, \"com\": {}, \"inertia\": {}}}",
+                    string(&l.joint),
+                    strings(&l.dh),
+                    strings(&l.xyz),
+                    strings(&l.rpy),
+                    strings(&l.axis),
+                    string(&l.mass),
+                    strings(&l.com),
+                    strings(&l.inertia),
+                )
+            })
+            .collect();
+        format!(
+            "{{\"gravity\": {}, \"convention\": {}, \"links\": [\n  {}\n]}}",
+            strings(&k.gravity),
+            string(&k.convention),
+            links.join(",\n  ")
+        )
+    });
     format!(
-        "\"model\": {},\n\"source\": {},\n\"joints\": {},\n\"velocities\": {},\n\"params\": [{}],\n\"mass\": {},\n\"coriolis\": {},\n\"gravity\": {},\n\"potential\": {},\n\"q_weight\": {},\n\"q_weight_kind\": {},\n\"r_weight\": {},\n\"r_weight_kind\": {}",
+        "\"kinematics\": {kinematics},\n\"jacobians\": {},\n\"model\": {},\n\"source\": {},\n\"joints\": {},\n\"velocities\": {},\n\"params\": [{}],\n\"mass\": {},\n\"coriolis\": {},\n\"gravity\": {},\n\"potential\": {},\n\"q_weight\": {},\n\"q_weight_kind\": {},\n\"r_weight\": {},\n\"r_weight_kind\": {}",
+        model.jacobians,
         string(&model.name),
         string(source_label),
         strings(&model.joints),

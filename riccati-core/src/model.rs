@@ -217,6 +217,43 @@ fn numerically_equal(ctx: &Ctx, a: Id, b: Id) -> bool {
     })
 }
 
+/// The value of a numbers-only expression holding a [`Expr::Float`]
+/// (evaluated in `f64`; `None` when it has no floats or names anything).
+fn float_value(e: &Expr) -> Option<f64> {
+    fn has_float(e: &Expr) -> bool {
+        match e {
+            Expr::Float(..) => true,
+            Expr::Num(..) | Expr::Ident(_) => false,
+            Expr::Neg(a, _) | Expr::Pow(a, _, _) | Expr::Call(_, a, _) => has_float(a),
+            Expr::Bin(_, a, b, _) => has_float(a) || has_float(b),
+        }
+    }
+    fn eval(e: &Expr) -> Option<f64> {
+        Some(match e {
+            Expr::Float(v, ..) => *v,
+            Expr::Num(r, _) => r.to_f64(),
+            Expr::Ident(_) => return None,
+            Expr::Neg(a, _) => -eval(a)?,
+            Expr::Pow(a, k, _) => eval(a)?.powi(*k),
+            Expr::Call(f, a, _) => f.apply(eval(a)?),
+            Expr::Bin(op, a, b, _) => {
+                let (a, b) = (eval(a)?, eval(b)?);
+                match op {
+                    '+' => a + b,
+                    '-' => a - b,
+                    '*' => a * b,
+                    _ => a / b,
+                }
+            }
+        })
+    }
+    if has_float(e) {
+        eval(e)
+    } else {
+        None
+    }
+}
+
 #[derive(Clone, Copy, PartialEq)]
 enum Scope {
     /// Joints and parameters (M, G, V).
@@ -269,6 +306,12 @@ impl Lowerer<'_> {
     fn lower_rec(&mut self, e: &Expr, scope: Scope) -> Result<Id, Error> {
         Ok(match e {
             Expr::Num(r, _) => self.ctx.num(*r),
+            Expr::Float(_, text, span) => {
+                return Err(Error::new(
+                    *span,
+                    format!("`{text}` has more digits than exact arithmetic holds; write it as a parameter (`params: {{ name: {text} }}`) and use the name here"),
+                ))
+            }
             Expr::Ident(id) => {
                 let name = id.to_string();
                 let is_joint = self.joints.contains(&name);
@@ -352,6 +395,9 @@ impl Lowerer<'_> {
     }
 
     fn constant(&mut self, e: &Expr) -> Result<f64, Error> {
+        if let Some(v) = float_value(e) {
+            return Ok(v);
+        }
         let id = self.lower(e, Scope::Constants)?;
         let v = self.ctx.eval(id, &[]);
         if !v.is_finite() {
@@ -780,12 +826,9 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         gravity = syms.iter().map(|s| ctx.diff(v, *s)).collect();
     }
     if def.kinematics.is_some() {
-        // Derived entries are expanded (cos² → 1 − sin²) where that stays small.
-        for row in coriolis.iter_mut() {
-            for c in row.iter_mut() {
-                *c = simplify(&mut ctx, *c, kinematics::TERM_BUDGET);
-            }
-        }
+        // G is expanded (cos² → 1 − sin²) where that stays small. C is left as
+        // the Christoffel sums of the (already expanded) ∂M/∂q: expanding it
+        // as well multiplies its size (Panda: 14k → 90k operations).
         for g in gravity.iter_mut() {
             *g = simplify(&mut ctx, *g, kinematics::TERM_BUDGET);
         }

@@ -27,6 +27,9 @@ use crate::rational::Rational;
 pub enum Expr {
     /// An exact number.
     Num(Rational, Span),
+    /// A number with more digits than exact arithmetic holds (as written):
+    /// allowed as a parameter value or weight, not in a model expression.
+    Float(f64, String, Span),
     /// A joint, velocity or parameter name (resolved later).
     Ident(Ident),
     /// `-e`
@@ -44,6 +47,7 @@ impl Expr {
     pub fn span(&self) -> Span {
         match self {
             Expr::Num(_, s)
+            | Expr::Float(_, _, s)
             | Expr::Neg(_, s)
             | Expr::Bin(_, _, _, s)
             | Expr::Pow(_, _, s)
@@ -62,6 +66,7 @@ impl Expr {
                     format!("({r})")
                 }
             }
+            Expr::Float(_, t, _) => t.clone(),
             Expr::Ident(i) => i.to_string(),
             Expr::Neg(e, _) => format!("(-{})", e.to_text()),
             Expr::Bin(op, a, b, _) => format!("({} {op} {})", a.to_text(), b.to_text()),
@@ -676,9 +681,17 @@ impl ExprParser<'_> {
         match tok {
             TokenTree::Literal(lit) => {
                 let text = lit.to_string();
-                match Rational::parse_decimal(&text) {
-                    Some(r) => Ok(Expr::Num(r, lit.span())),
-                    None => Err(Error::new(
+                let float = text
+                    .replace('_', "")
+                    .strip_suffix("f64")
+                    .map_or_else(|| text.replace('_', ""), str::to_string)
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|v| v.is_finite() && text.starts_with(|c: char| c.is_ascii_digit()));
+                match (Rational::parse_decimal(&text), float) {
+                    (Some(r), _) => Ok(Expr::Num(r, lit.span())),
+                    (None, Some(v)) => Ok(Expr::Float(v, text, lit.span())),
+                    (None, None) => Err(Error::new(
                         lit.span(),
                         format!("`{text}` is not a number this language accepts (decimal digits, `.`, exponent; at most 30 digits)"),
                     )),

@@ -18,6 +18,7 @@ usage: verify.py [--report FILE] MODEL.json...
 """
 
 import json
+import math
 import sys
 
 import casadi as ca
@@ -60,6 +61,75 @@ def weight_values(kind, dense):
     return np.array([d[i, j] for i in range(n) for j in range(i, n)])
 
 
+def rot(axis, c, s):
+    """Rotation about coordinate axis 0, 1, 2 (x, y, z) by the angle with cosine c, sine s."""
+    if axis == 0:
+        return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, c, -s), ca.horzcat(0, s, c))
+    if axis == 1:
+        return ca.vertcat(ca.horzcat(c, 0, s), ca.horzcat(0, 1, 0), ca.horzcat(-s, 0, c))
+    return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
+
+
+def kinematics(k, sx, q):
+    """M(q) and V(q) of a `kinematics` block, derived here independently of
+    the generator: world-frame forward kinematics as 4x4 products, the linear
+    velocity Jacobian of every centre of mass by casadi.jacobian, the angular
+    one from the world joint axes, and M = sum m Jv^T Jv + Jw^T R I R^T Jw."""
+    n = q.shape[0]
+    g = ca.vertcat(*[sx(t) for t in k["gravity"]])
+    conv = k["convention"]
+    R = ca.SX.eye(3)
+    p = ca.SX.zeros(3, 1)
+    axes = []  # (world axis, revolute?) per joint
+    M = ca.SX(n, n)
+    V = ca.SX(0)
+    for i, link in enumerate(k["links"]):
+        rev = link["joint"] == "revolute"
+        if conv in ("dh_standard", "dh_modified"):
+            a, alpha, d, theta = [sx(t) for t in link["dh"]]
+            if rev:
+                theta = theta + q[i]
+            else:
+                d = d + q[i]
+            if conv == "dh_standard":
+                axes.append((R[:, 2], rev))
+                R_new = R @ rot(2, ca.cos(theta), ca.sin(theta))
+                p = p + R_new @ ca.vertcat(0, 0, d) + R_new @ ca.vertcat(a, 0, 0)
+                R = R_new @ rot(0, ca.cos(alpha), ca.sin(alpha))
+            else:
+                R = R @ rot(0, ca.cos(alpha), ca.sin(alpha))
+                p = p + R @ ca.vertcat(a, 0, 0)
+                R = R @ rot(2, ca.cos(theta), ca.sin(theta))
+                p = p + R @ ca.vertcat(0, 0, d)
+                axes.append((R[:, 2], rev))
+        else:
+            xyz = ca.vertcat(*[sx(t) for t in link["xyz"]])
+            rr, pp, yy = [sx(t) for t in link["rpy"]]
+            ax = ca.vertcat(*[sx(t) for t in link["axis"]])
+            p = p + R @ xyz
+            R = R @ rot(2, ca.cos(yy), ca.sin(yy)) @ rot(1, ca.cos(pp), ca.sin(pp)) @ rot(0, ca.cos(rr), ca.sin(rr))
+            if rev:
+                c, s_ = ca.cos(q[i]), ca.sin(q[i])
+                K = ca.skew(ax)
+                R = R @ (ca.SX.eye(3) + s_ * K + (1 - c) * (K @ K))
+            else:
+                p = p + R @ ax * q[i]
+            axes.append((R @ ax, rev))
+        m = sx(link["mass"])
+        c_ = ca.vertcat(*[sx(t) for t in link["com"]])
+        ixx, ixy, ixz, iyy, iyz, izz = [sx(t) for t in link["inertia"]]
+        I = ca.vertcat(ca.horzcat(ixx, ixy, ixz), ca.horzcat(ixy, iyy, iyz), ca.horzcat(ixz, iyz, izz))
+        pc = p + R @ c_
+        Jv = ca.jacobian(pc, q)
+        Jw = ca.SX(3, n)
+        for j, (z, r) in enumerate(axes):
+            if r:
+                Jw[:, j] = z
+        M = M + m * (Jv.T @ Jv) + Jw.T @ R @ I @ R.T @ Jw
+        V = V - m * ca.dot(g, pc)
+    return M, V
+
+
 def build(model, prefix=""):
     n = len(model["joints"])
     ns, nr = 2 * n, 2 * n * (2 * n + 1) // 2
@@ -77,7 +147,12 @@ def build(model, prefix=""):
     def sx(text):
         return ca.SX(expr(text, ns_))
 
-    M = ca.vertcat(*[ca.horzcat(*[sx(e) for e in row]) for row in model["mass"]])
+    ns_["pi"] = math.pi
+    potential = None
+    if model.get("kinematics") is not None:
+        M, potential = kinematics(model["kinematics"], sx, q)
+    else:
+        M = ca.vertcat(*[ca.horzcat(*[sx(e) for e in row]) for row in model["mass"]])
     if model["coriolis"] is not None:
         C = ca.vertcat(*[ca.horzcat(*[sx(e) for e in row]) for row in model["coriolis"]])
     else:
@@ -89,6 +164,8 @@ def build(model, prefix=""):
                 C[k, j] = sum(0.5 * (dM[i][k, j] + dM[j][k, i] - dM[k][i, j]) * dq[i] for i in range(n))
     if model["gravity"] is not None:
         G = ca.vertcat(*[sx(e) for e in model["gravity"]])
+    elif potential is not None:
+        G = ca.gradient(potential, q)
     else:
         G = ca.gradient(sx(model["potential"]), q)
 
@@ -127,6 +204,9 @@ def build(model, prefix=""):
         "dynamics": ca.Function(prefix + "dynamics", [params, x, u], [xdot], opts),
         "riccati_rhs": ca.Function(prefix + "riccati_rhs", [params, x, s], [sdot], opts),
         "control": ca.Function(prefix + "control", [params, x, x_ref, s], [ctrl], opts),
+    }
+    if model.get("jacobians", True):
+        funcs |= {
         "riccati_jacobian_s": ca.Function(prefix + "riccati_jacobian_s", [params, x, s], [ca.jacobian(sdot, s)], opts),
         "riccati_jacobian_x": ca.Function(prefix + "riccati_jacobian_x", [params, x, s], [ca.jacobian(sdot, x)], opts),
         "dynamics_jacobian": ca.Function(prefix + "dynamics_jacobian", [params, x, u], [ca.jacobian(xdot, x), ca.jacobian(xdot, u)], opts
@@ -149,6 +229,7 @@ def build(model, prefix=""):
         "dynamics_jacobian.u": ("dynamics_jacobian", 1, "xu"),
         "control_jacobian": ("control_jacobian", 0, "xrs"),
     }
+    views = {k: v for k, v in views.items() if v[0] in funcs}
     return funcs, views, pval
 
 

@@ -107,6 +107,9 @@ fn export(
             };
             let mut values = Vec::new();
             for f in Function::ALL {
+                if !info.jacobians && f.is_jacobian() {
+                    continue;
+                }
                 let v = (info.eval_default)(f, &inputs)
                     .ok_or_else(|| format!("{}: wrong input sizes", f.name()))?;
                 values.push(format!("{}: {}", json_str(f.name()), json_nums(&v)));

@@ -315,6 +315,14 @@ impl Resolver<'_> {
     fn lower(&mut self, ctx: &mut Ctx, e: &Expr) -> Result<Id, String> {
         Ok(match e {
             Expr::Num(r, _) => ctx.num(*r),
+            Expr::Float(_, t, s) => {
+                return Err(err_at(
+                    self.file,
+                    self.line,
+                    span_col(*s),
+                    format!("`{t}` has too many digits for exact arithmetic"),
+                ))
+            }
             Expr::Ident(id) => {
                 let name = id.to_string();
                 let col = span_col(id.span());

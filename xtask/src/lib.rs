@@ -14,6 +14,7 @@ use riccati_core::Module;
 
 pub mod bench;
 pub mod compare;
+pub mod urdf;
 
 /// Why a task failed, and the exit code it maps to.
 #[derive(Debug)]

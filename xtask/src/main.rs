@@ -13,6 +13,8 @@ usage:
   cargo xtask test                                      run every test (what CI runs)
   cargo xtask verify [--model NAME]                     CasADi cross-check of the generated code
   cargo xtask compare NAME [--hand FILE]                generated equations vs a hand derivation
+  cargo xtask import-urdf FILE [--tip LINK] [--name NAME] --out arm-models/src/NAME.rs
+                                                        an arm file (kinematics block) from a URDF's serial chain
   cargo xtask generate [--check]                        regenerate generated/src from arm-models/src
   cargo xtask generate --model FILE --out DIR [--check]  generate DIR/<name>.rs for each arm! block in FILE
 
@@ -59,6 +61,7 @@ fn run(args: &[String]) -> Result<(), TaskError> {
             Ok(())
         }
         "test" => xtask::run_tests(),
+        "import-urdf" => xtask::urdf::run(&args[1..]),
         "reproduce" => xtask::reproduce(),
         "bench" => xtask::bench::bench(),
         "bench-prepare" => xtask::bench::prepare(),

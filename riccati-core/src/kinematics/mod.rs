@@ -36,7 +36,11 @@ use crate::simplify::simplify;
 pub use parse::{parse_kinematics, Convention, JointType, KinDef, LinkDef};
 
 /// Term budget per expanded entry: beyond it the entry stays unexpanded.
-pub const TERM_BUDGET: usize = 400;
+/// Measured on the 6- and 7-DOF arms (operation count of `riccati_rhs`):
+/// larger budgets expand entries that are cheaper as products of shared
+/// subterms (Panda: budget 400 → 111k operations, 60 → 26k, 16 → 22k), while
+/// 16 terms still cover every entry of the planar, SCARA and cylindrical arms.
+pub const TERM_BUDGET: usize = 16;
 
 /// What the kinematic derivation needs from the model's lowering.
 pub trait Lower {

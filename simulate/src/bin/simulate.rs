@@ -19,6 +19,11 @@ use simulate::{paper_reference, simulate, Plant, Settings, PAPER_X0};
 fn lower(ctx: &mut Ctx, e: &Expr) -> Result<Id, String> {
     Ok(match e {
         Expr::Num(r, _) => ctx.num(*r),
+        Expr::Float(_, t, _) => {
+            return Err(format!(
+                "`{t}` has too many digits for exact arithmetic; round it"
+            ))
+        }
         Expr::Ident(id) if id == "t" => ctx.named("t"),
         Expr::Ident(id) => {
             return Err(format!(

@@ -1,0 +1,656 @@
+//! `cargo xtask import-urdf FILE [--tip LINK] [--name NAME] --out arm-models/src/NAME.rs`:
+//! an arm file in the arm language (`kinematics` block, `convention: urdf`)
+//! from the serial chain of a URDF.
+//!
+//! - The chain runs from the root link to the tip (`--tip`, or the one link
+//!   where the moving joints end when they lie on a single path).
+//! - Links attached by fixed joints are merged into the moving body they hang
+//!   on (mass, centre of mass, and inertia by the parallel-axis theorem);
+//!   fixed joints between two moving joints are folded into the next joint's
+//!   origin. Moving joints off the chain (a gripper's fingers) are locked at
+//!   zero and merged the same way; the file says which.
+//! - Joint origins and axes of any orientation are kept in the URDF frame
+//!   convention (`xyz`, `rpy`, `axis`); angles within 1e-9 of a multiple of
+//!   π/2 are written exactly (`pi/2`), so the zeros of the rotation are exact.
+//! - Every non-zero length, mass, centre-of-mass coordinate and inertia entry
+//!   becomes a parameter with the URDF's value as its default (run-time
+//!   values: a payload can be changed without regenerating); exact zeros stay
+//!   literal zeros, which is what keeps the derived expressions small.
+//! - Gravity is −9.81 m/s² along the root frame's z (parameter `g`).
+
+use std::collections::{BTreeSet, HashMap};
+use std::f64::consts::FRAC_PI_2;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use crate::{write_atomic, TaskError};
+
+type M3 = [[f64; 3]; 3];
+type V3 = [f64; 3];
+
+#[derive(Clone, Copy)]
+struct Tf {
+    r: M3,
+    p: V3,
+}
+
+const I3: M3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+fn mm(a: &M3, b: &M3) -> M3 {
+    let mut o = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            o[i][j] = (0..3).map(|k| a[i][k] * b[k][j]).sum();
+        }
+    }
+    o
+}
+
+fn mv(a: &M3, v: &V3) -> V3 {
+    let mut o = [0.0; 3];
+    for i in 0..3 {
+        o[i] = (0..3).map(|k| a[i][k] * v[k]).sum();
+    }
+    o
+}
+
+fn transpose(a: &M3) -> M3 {
+    let mut o = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            o[i][j] = a[j][i];
+        }
+    }
+    o
+}
+
+impl Tf {
+    const ID: Tf = Tf {
+        r: I3,
+        p: [0.0; 3],
+    };
+
+    fn compose(&self, b: &Tf) -> Tf {
+        let rp = mv(&self.r, &b.p);
+        Tf {
+            r: mm(&self.r, &b.r),
+            p: [rp[0] + self.p[0], rp[1] + self.p[1], rp[2] + self.p[2]],
+        }
+    }
+
+    fn from_pose(pose: &urdf_rs::Pose) -> Tf {
+        Tf {
+            r: rpy_matrix(&pose.rpy.0),
+            p: pose.xyz.0,
+        }
+    }
+}
+
+/// Rz(y) Ry(p) Rx(r).
+fn rpy_matrix(rpy: &V3) -> M3 {
+    let (sr, cr) = rpy[0].sin_cos();
+    let (sp, cp) = rpy[1].sin_cos();
+    let (sy, cy) = rpy[2].sin_cos();
+    let rx = [[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]];
+    let ry = [[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]];
+    let rz = [[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]];
+    mm(&rz, &mm(&ry, &rx))
+}
+
+/// Roll, pitch, yaw with R = Rz(y) Ry(p) Rx(r).
+fn matrix_rpy(r: &M3) -> V3 {
+    let cp = (r[0][0] * r[0][0] + r[1][0] * r[1][0]).sqrt();
+    let p = (-r[2][0]).atan2(cp);
+    if cp < 1e-12 {
+        [(-r[1][2]).atan2(r[1][1]), p, 0.0]
+    } else {
+        [r[2][1].atan2(r[2][2]), p, r[1][0].atan2(r[0][0])]
+    }
+}
+
+/// Mass, centre of mass and inertia about the centre of mass, in one frame.
+#[derive(Clone, Copy)]
+struct Body {
+    m: f64,
+    c: V3,
+    i: M3,
+}
+
+impl Body {
+    const EMPTY: Body = Body {
+        m: 0.0,
+        c: [0.0; 3],
+        i: [[0.0; 3]; 3],
+    };
+
+    /// The link's inertial, seen from a frame in which the link frame is `t`.
+    fn from_inertial(inertial: &urdf_rs::Inertial, t: &Tf) -> Body {
+        let tin = t.compose(&Tf::from_pose(&inertial.origin));
+        let ii = &inertial.inertia;
+        let i = [
+            [ii.ixx, ii.ixy, ii.ixz],
+            [ii.ixy, ii.iyy, ii.iyz],
+            [ii.ixz, ii.iyz, ii.izz],
+        ];
+        Body {
+            m: inertial.mass.value,
+            c: tin.p,
+            i: mm(&tin.r, &mm(&i, &transpose(&tin.r))),
+        }
+    }
+
+    /// Two rigidly joined bodies as one (parallel-axis theorem).
+    fn merge(&self, o: &Body) -> Body {
+        let m = self.m + o.m;
+        if m == 0.0 {
+            return Body::EMPTY;
+        }
+        let c: V3 = std::array::from_fn(|k| (self.m * self.c[k] + o.m * o.c[k]) / m);
+        let mut i = [[0.0; 3]; 3];
+        for b in [self, o] {
+            let d: V3 = std::array::from_fn(|k| b.c[k] - c[k]);
+            let dd: f64 = d.iter().map(|x| x * x).sum();
+            for r in 0..3 {
+                for s in 0..3 {
+                    let delta = if r == s { 1.0 } else { 0.0 };
+                    i[r][s] += b.i[r][s] + b.m * (dd * delta - d[r] * d[s]);
+                }
+            }
+        }
+        Body { m, c, i }
+    }
+}
+
+/// 1-based line and column of the first occurrence of `needle` in `text`.
+fn locate(text: &str, needle: &str) -> (usize, usize) {
+    match text.find(needle) {
+        Some(off) => {
+            let before = &text[..off];
+            let line = before.matches('\n').count() + 1;
+            let col = off - before.rfind('\n').map_or(0, |k| k + 1) + 1;
+            (line, col)
+        }
+        None => (1, 1),
+    }
+}
+
+fn bad(file: &str, text: &str, needle: &str, msg: String) -> TaskError {
+    let (l, c) = locate(text, needle);
+    TaskError::BadInput(format!("{file}:{l}:{c}: {msg}"))
+}
+
+/// Names of links whose `<link>` element has no `<inertial>`.
+fn links_without_inertial(text: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut rest = text;
+    while let Some(k) = rest.find("<link") {
+        let after = &rest[k + 5..];
+        if !after.starts_with(|c: char| c.is_whitespace()) {
+            rest = after;
+            continue;
+        }
+        let tag_end = after.find('>').unwrap_or(after.len());
+        let tag = &after[..tag_end];
+        let name = tag
+            .split("name=")
+            .nth(1)
+            .and_then(|s| {
+                let q = s.chars().next()?;
+                s[1..].split(q).next().map(str::to_string)
+            })
+            .unwrap_or_default();
+        let body = if tag.trim_end().ends_with('/') {
+            ""
+        } else {
+            let end = after.find("</link>").unwrap_or(after.len());
+            &after[..end]
+        };
+        if !body.contains("<inertial") {
+            out.push(name);
+        }
+        rest = &after[tag_end.min(after.len())..];
+    }
+    out
+}
+
+fn is_moving(t: &urdf_rs::JointType) -> bool {
+    matches!(
+        t,
+        urdf_rs::JointType::Revolute
+            | urdf_rs::JointType::Continuous
+            | urdf_rs::JointType::Prismatic
+    )
+}
+
+/// An angle as arm-language text: exact multiples of π/2, else the number.
+fn angle_text(a: f64) -> (String, bool) {
+    let k = (a / FRAC_PI_2).round();
+    if (a - k * FRAC_PI_2).abs() < 1e-9 {
+        let t = match k as i64 {
+            0 => "0".to_string(),
+            1 => "pi/2".to_string(),
+            -1 => "-pi/2".to_string(),
+            2 => "pi".to_string(),
+            -2 => "-pi".to_string(),
+            k if k % 2 == 0 => format!("{}*pi", k / 2),
+            k => format!("{k}*pi/2"),
+        };
+        (t, true)
+    } else {
+        (format!("{a:?}"), false)
+    }
+}
+
+struct Params {
+    list: Vec<(String, f64)>,
+}
+
+impl Params {
+    /// `0` for an exact zero, else a new parameter holding `v`.
+    fn value(&mut self, name: String, v: f64) -> String {
+        if v == 0.0 {
+            "0".into()
+        } else {
+            self.list.push((name.clone(), v));
+            name
+        }
+    }
+}
+
+/// What an import produced (for the command's summary).
+pub struct Imported {
+    /// The arm file's text.
+    pub text: String,
+    /// The URDF names of the chain's moving joints.
+    pub joints: Vec<String>,
+    /// Moving joints off the chain, locked at zero.
+    pub locked: Vec<String>,
+}
+
+/// Builds the arm file for `file`'s chain (nothing is written).
+pub fn import(urdf_path: &Path, tip: Option<&str>, name: &str) -> Result<Imported, TaskError> {
+    let file = urdf_path.display().to_string();
+    let text = std::fs::read_to_string(urdf_path)
+        .map_err(|e| TaskError::BadInput(format!("{file}: cannot read: {e}")))?;
+    let robot = urdf_rs::read_from_string(&text)
+        .map_err(|e| TaskError::BadInput(format!("{file}:1:1: malformed URDF: {e}")))?;
+    if robot.links.is_empty() {
+        return Err(TaskError::BadInput(format!("{file}:1:1: the URDF has no links")));
+    }
+    for j in &robot.joints {
+        let kind = match j.joint_type {
+            urdf_rs::JointType::Floating => Some("floating"),
+            urdf_rs::JointType::Planar => Some("planar"),
+            urdf_rs::JointType::Spherical => Some("spherical"),
+            _ => None,
+        };
+        if let Some(kind) = kind {
+            return Err(bad(
+                &file,
+                &text,
+                &format!("name=\"{}\"", j.name),
+                format!(
+                    "joint `{}` is {kind}; only revolute, continuous, prismatic and fixed joints make a serial arm",
+                    j.name
+                ),
+            ));
+        }
+    }
+    let link_names: BTreeSet<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
+    for j in &robot.joints {
+        for l in [&j.parent.link, &j.child.link] {
+            if !link_names.contains(l.as_str()) {
+                return Err(bad(
+                    &file,
+                    &text,
+                    &format!("name=\"{}\"", j.name),
+                    format!("joint `{}` refers to the unknown link `{l}`", j.name),
+                ));
+            }
+        }
+    }
+    let by_child: HashMap<&str, &urdf_rs::Joint> =
+        robot.joints.iter().map(|j| (j.child.link.as_str(), j)).collect();
+    let mut children: HashMap<&str, Vec<&urdf_rs::Joint>> = HashMap::new();
+    for j in &robot.joints {
+        children.entry(j.parent.link.as_str()).or_default().push(j);
+    }
+    let roots: Vec<&str> = robot
+        .links
+        .iter()
+        .map(|l| l.name.as_str())
+        .filter(|l| !by_child.contains_key(l))
+        .collect();
+    let root = match roots.as_slice() {
+        [r] => *r,
+        _ => {
+            return Err(TaskError::BadInput(format!(
+                "{file}:1:1: the links do not form one tree (roots: {})",
+                roots.join(", ")
+            )))
+        }
+    };
+    // Whether a link's subtree (with the joint into it) holds a moving joint.
+    fn moving_below(l: &str, children: &HashMap<&str, Vec<&urdf_rs::Joint>>) -> bool {
+        children.get(l).is_some_and(|cs| {
+            cs.iter()
+                .any(|j| is_moving(&j.joint_type) || moving_below(&j.child.link, children))
+        })
+    }
+    let tip: String = match tip {
+        Some(t) => {
+            if !link_names.contains(t) {
+                return Err(TaskError::BadInput(format!(
+                    "{file}:1:1: --tip `{t}` is not a link of this URDF"
+                )));
+            }
+            t.to_string()
+        }
+        None => {
+            let mut at = root;
+            loop {
+                let next: Vec<&urdf_rs::Joint> = children
+                    .get(at)
+                    .map(|cs| {
+                        cs.iter()
+                            .copied()
+                            .filter(|j| is_moving(&j.joint_type) || moving_below(&j.child.link, &children))
+                            .collect()
+                    })
+                    .unwrap_or_default();
+                match next.as_slice() {
+                    [] => break at.to_string(),
+                    [j] => at = j.child.link.as_str(),
+                    [a, b, ..] => {
+                        return Err(bad(
+                            &file,
+                            &text,
+                            &format!("<link name=\"{at}\""),
+                            format!(
+                                "the chain branches at link `{at}`: `{}` and `{}` both lead to moving joints; choose the tip with --tip LINK",
+                                a.child.link, b.child.link
+                            ),
+                        ))
+                    }
+                }
+            }
+        }
+    };
+    // The path root → tip.
+    let mut path: Vec<&urdf_rs::Joint> = Vec::new();
+    let mut at = tip.as_str();
+    while let Some(j) = by_child.get(at) {
+        path.push(j);
+        at = j.parent.link.as_str();
+    }
+    path.reverse();
+    let on_path: BTreeSet<&str> = path.iter().map(|j| j.name.as_str()).collect();
+    let moving: Vec<&urdf_rs::Joint> = path
+        .iter()
+        .copied()
+        .filter(|j| is_moving(&j.joint_type))
+        .collect();
+    if moving.is_empty() {
+        return Err(TaskError::BadInput(format!(
+            "{file}:1:1: no moving joint between the root `{root}` and the tip `{tip}`"
+        )));
+    }
+    let missing = links_without_inertial(&text);
+    let links_by_name: HashMap<&str, &urdf_rs::Link> =
+        robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
+
+    // Bodies: everything rigidly attached to each moving joint's child link.
+    let mut locked = Vec::new();
+    let mut merged_names: Vec<Vec<String>> = Vec::new();
+    let mut bodies = Vec::new();
+    for (k, j) in moving.iter().enumerate() {
+        let next_moving = moving.get(k + 1).map(|n| n.name.as_str());
+        let mut body = Body::EMPTY;
+        let mut names = Vec::new();
+        let mut stack: Vec<(&str, Tf)> = vec![(j.child.link.as_str(), Tf::ID)];
+        while let Some((l, t)) = stack.pop() {
+            if missing.iter().any(|m| m == l) {
+                return Err(bad(
+                    &file,
+                    &text,
+                    &format!("<link name=\"{l}\""),
+                    format!("link `{l}` has no <inertial>; a moving body needs its mass and inertia"),
+                ));
+            }
+            body = body.merge(&Body::from_inertial(&links_by_name[l].inertial, &t));
+            names.push(l.to_string());
+            for c in children.get(l).into_iter().flatten() {
+                if Some(c.name.as_str()) == next_moving {
+                    continue;
+                }
+                if on_path.contains(c.name.as_str()) && is_moving(&c.joint_type) {
+                    continue;
+                }
+                if is_moving(&c.joint_type) {
+                    locked.push(c.name.clone());
+                }
+                // A fixed joint on the path towards the next moving joint is
+                // part of this body as well.
+                stack.push((c.child.link.as_str(), t.compose(&Tf::from_pose(&c.origin))));
+            }
+        }
+        if body.m <= 0.0 {
+            return Err(bad(
+                &file,
+                &text,
+                &format!("<link name=\"{}\"", j.child.link),
+                format!(
+                    "the body moved by joint `{}` (link `{}`) has no mass",
+                    j.name, j.child.link
+                ),
+            ));
+        }
+        bodies.push(body);
+        merged_names.push(names);
+    }
+
+    // Origins: fixed joints before each moving joint fold into its origin.
+    let mut origins = Vec::new();
+    let mut acc = Tf::ID;
+    let mut folded = false;
+    for j in &path {
+        let t = acc.compose(&Tf::from_pose(&j.origin));
+        if is_moving(&j.joint_type) {
+            origins.push((t, if folded { None } else { Some(j.origin.rpy.0) }));
+            acc = Tf::ID;
+            folded = false;
+        } else {
+            acc = t;
+            folded = true;
+        }
+    }
+
+    let mut params = Params { list: Vec::new() };
+    let mut links_text = String::new();
+    for (k, j) in moving.iter().enumerate() {
+        let i = k + 1;
+        let (t, rpy_given) = origins[k];
+        let rpy = rpy_given.unwrap_or_else(|| matrix_rpy(&t.r));
+        let xyz: Vec<String> = ["x", "y", "z"]
+            .iter()
+            .enumerate()
+            .map(|(a, n)| params.value(format!("o{i}{n}"), t.p[a]))
+            .collect();
+        let rpy_t: Vec<String> = ["roll", "pitch", "yaw"]
+            .iter()
+            .enumerate()
+            .map(|(a, n)| match angle_text(rpy[a]) {
+                (s, true) => s,
+                _ => params.value(format!("{n}{i}"), rpy[a]),
+            })
+            .collect();
+        let ax = j.axis.xyz.0;
+        let norm = (ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2]).sqrt();
+        if !(norm > 0.0) {
+            return Err(bad(
+                &file,
+                &text,
+                &format!("name=\"{}\"", j.name),
+                format!("joint `{}` has a zero axis", j.name),
+            ));
+        }
+        let axis: Vec<String> = ["x", "y", "z"]
+            .iter()
+            .enumerate()
+            .map(|(a, n)| {
+                let v = ax[a] / norm;
+                if v == 1.0 || v == -1.0 || v == 0.0 {
+                    format!("{}", v as i64)
+                } else {
+                    params.value(format!("a{i}{n}"), v)
+                }
+            })
+            .collect();
+        let b = &bodies[k];
+        let mass = params.value(format!("m{i}"), b.m);
+        let com: Vec<String> = ["x", "y", "z"]
+            .iter()
+            .enumerate()
+            .map(|(a, n)| params.value(format!("c{i}{n}"), clean(b.c[a])))
+            .collect();
+        let inertia: Vec<String> = [
+            ("xx", 0, 0),
+            ("xy", 0, 1),
+            ("xz", 0, 2),
+            ("yy", 1, 1),
+            ("yz", 1, 2),
+            ("zz", 2, 2),
+        ]
+        .iter()
+        .map(|(n, r, s)| params.value(format!("i{i}{n}"), clean(b.i[*r][*s])))
+        .collect();
+        let kind = if matches!(j.joint_type, urdf_rs::JointType::Prismatic) {
+            "prismatic"
+        } else {
+            "revolute"
+        };
+        let _ = writeln!(
+            links_text,
+            "            // {i}: joint `{}` moves link `{}`{}\n            {{ joint: {kind}, xyz: [{}], rpy: [{}], axis: [{}],\n              mass: {mass}, com: [{}],\n              inertia: [{}] }},",
+            j.name,
+            j.child.link,
+            if merged_names[k].len() > 1 {
+                format!(" (merged: {})", merged_names[k][1..].join(", "))
+            } else {
+                String::new()
+            },
+            xyz.join(", "),
+            rpy_t.join(", "),
+            axis.join(", "),
+            com.join(", "),
+            inertia.join(", "),
+        );
+    }
+    let n = moving.len();
+    let joints: Vec<String> = (1..=n).map(|i| format!("q{i}")).collect();
+    let mut ptext = String::from("        g: 9.81,\n");
+    for (k, v) in &params.list {
+        let _ = writeln!(ptext, "        {k}: {v:?},");
+    }
+    let q_weight: Vec<&str> = (0..n).map(|_| "100").chain((0..n).map(|_| "1")).collect();
+    let r_weight: Vec<&str> = (0..n).map(|_| "0.01").collect();
+    let urdf_names: Vec<String> = moving.iter().map(|j| j.name.clone()).collect();
+    let source = urdf_path
+        .file_name()
+        .map_or(file.clone(), |f| f.to_string_lossy().to_string());
+    let mut out = format!(
+        "// Imported by `cargo xtask import-urdf {source}{}` (do not edit by hand; re-run\n\
+         // the import instead). URDF robot `{}`, chain `{root}` → `{tip}`.\n\
+         // Joints q1..q{n} are the URDF joints {}.\n",
+        format!(" --tip {tip}"),
+        robot.name,
+        urdf_names.join(", "),
+    );
+    if !locked.is_empty() {
+        let _ = writeln!(
+            out,
+            "// Moving joints off the chain, locked at zero and merged: {}.",
+            locked.join(", ")
+        );
+    }
+    out.push_str(
+        "// Gravity is -g along the root frame's z. Lengths, masses, centres of mass and\n\
+         // inertias are parameters with the URDF's values as defaults.\n",
+    );
+    let _ = write!(
+        out,
+        "derive_riccati::arm! {{\n    /// {} ({n}-DOF), imported from the URDF `{source}`.\n    name: {name},\n    joints: [{}],\n    params: {{\n{ptext}    }},\n    kinematics: {{\n        gravity: [0, 0, -g],\n        convention: urdf,\n        links: [\n{links_text}        ],\n    }},\n    q_weight: [{}],\n    r_weight: [{}],\n    jacobians: {},\n}}\n",
+        robot.name,
+        joints.join(", "),
+        q_weight.join(", "),
+        r_weight.join(", "),
+        n <= 4,
+    );
+    Ok(Imported {
+        text: out,
+        joints: urdf_names,
+        locked,
+    })
+}
+
+/// Rounds merged values that are zero up to rounding (|v| < 1e-15) to zero.
+fn clean(v: f64) -> f64 {
+    if v.abs() < 1e-15 {
+        0.0
+    } else {
+        v
+    }
+}
+
+/// The command: imports, checks the result through the generator, writes atomically.
+pub fn run(args: &[String]) -> Result<(), TaskError> {
+    let mut file = None;
+    let mut tip = None;
+    let mut out = None;
+    let mut name = None;
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--tip" => tip = it.next().cloned(),
+            "--out" => out = it.next().cloned(),
+            "--name" => name = it.next().cloned(),
+            s if s.starts_with("--") => {
+                return Err(TaskError::Other(format!("import-urdf: unknown option `{s}`")))
+            }
+            s => file = Some(s.to_string()),
+        }
+    }
+    let (Some(file), Some(out)) = (file, out) else {
+        return Err(TaskError::Other(
+            "usage: cargo xtask import-urdf FILE [--tip LINK] [--name NAME] --out arm-models/src/NAME.rs"
+                .into(),
+        ));
+    };
+    let out = std::path::PathBuf::from(out);
+    let name = name.unwrap_or_else(|| {
+        out.file_stem()
+            .map_or("arm".into(), |s| s.to_string_lossy().to_string())
+    });
+    let imp = import(Path::new(&file), tip.as_deref(), &name)?;
+    // The file must generate: a failure here is the importer's bug, not the user's.
+    riccati_core::generate_from_file(&imp.text).map_err(|e| {
+        TaskError::Other(format!(
+            "the imported arm does not generate: {}",
+            e.render(&out.display().to_string())
+        ))
+    })?;
+    write_atomic(&out, &imp.text).map_err(|e| TaskError::Other(format!("{}: {e}", out.display())))?;
+    println!(
+        "{}: {} joints ({}){} -> {}",
+        file,
+        imp.joints.len(),
+        imp.joints.join(", "),
+        if imp.locked.is_empty() {
+            String::new()
+        } else {
+            format!("; locked: {}", imp.locked.join(", "))
+        },
+        out.display()
+    );
+    Ok(())
+}
