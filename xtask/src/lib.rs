@@ -352,7 +352,7 @@ pub fn ensure_venv() -> Result<PathBuf, TaskError> {
         .map_err(|e| TaskError::Other(format!("running pip in {}: {e}", venv.display())))?;
     if !status.success() {
         return Err(TaskError::Other(format!(
-            "installing {} into {} failed; the CasADi verification cannot run without casadi and numpy",
+            "installing {} into {} failed; the CasADi and Pinocchio checks cannot run without them",
             req_path.display(),
             venv.display()
         )));
@@ -417,6 +417,22 @@ pub fn verify(model: Option<&str>) -> Result<(), TaskError> {
         format!(
             "CasADi verification failed; see {}",
             out.join("report.md").display()
+        ),
+    )?;
+    let pin_dir = root.join("tests/pinocchio");
+    run_checked(
+        std::process::Command::new(&python)
+            .arg(pin_dir.join("check.py"))
+            .arg("--report")
+            .arg(out.join("pinocchio.md"))
+            .arg("--models")
+            .arg(root.join("arm-models/src"))
+            .args(&files)
+            .current_dir(&root),
+        "running tests/pinocchio/check.py",
+        format!(
+            "Pinocchio verification failed; see {}",
+            out.join("pinocchio.md").display()
         ),
     )?;
     Ok(())

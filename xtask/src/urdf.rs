@@ -65,10 +65,7 @@ fn transpose(a: &M3) -> M3 {
 }
 
 impl Tf {
-    const ID: Tf = Tf {
-        r: I3,
-        p: [0.0; 3],
-    };
+    const ID: Tf = Tf { r: I3, p: [0.0; 3] };
 
     fn compose(&self, b: &Tf) -> Tf {
         let rp = mv(&self.r, &b.p);
@@ -275,7 +272,9 @@ pub fn import(urdf_path: &Path, tip: Option<&str>, name: &str) -> Result<Importe
     let robot = urdf_rs::read_from_string(&text)
         .map_err(|e| TaskError::BadInput(format!("{file}:1:1: malformed URDF: {e}")))?;
     if robot.links.is_empty() {
-        return Err(TaskError::BadInput(format!("{file}:1:1: the URDF has no links")));
+        return Err(TaskError::BadInput(format!(
+            "{file}:1:1: the URDF has no links"
+        )));
     }
     for j in &robot.joints {
         let kind = match j.joint_type {
@@ -309,8 +308,11 @@ pub fn import(urdf_path: &Path, tip: Option<&str>, name: &str) -> Result<Importe
             }
         }
     }
-    let by_child: HashMap<&str, &urdf_rs::Joint> =
-        robot.joints.iter().map(|j| (j.child.link.as_str(), j)).collect();
+    let by_child: HashMap<&str, &urdf_rs::Joint> = robot
+        .joints
+        .iter()
+        .map(|j| (j.child.link.as_str(), j))
+        .collect();
     let mut children: HashMap<&str, Vec<&urdf_rs::Joint>> = HashMap::new();
     for j in &robot.joints {
         children.entry(j.parent.link.as_str()).or_default().push(j);
@@ -354,7 +356,9 @@ pub fn import(urdf_path: &Path, tip: Option<&str>, name: &str) -> Result<Importe
                     .map(|cs| {
                         cs.iter()
                             .copied()
-                            .filter(|j| is_moving(&j.joint_type) || moving_below(&j.child.link, &children))
+                            .filter(|j| {
+                                is_moving(&j.joint_type) || moving_below(&j.child.link, &children)
+                            })
                             .collect()
                     })
                     .unwrap_or_default();
@@ -414,7 +418,9 @@ pub fn import(urdf_path: &Path, tip: Option<&str>, name: &str) -> Result<Importe
                     &file,
                     &text,
                     &format!("<link name=\"{l}\""),
-                    format!("link `{l}` has no <inertial>; a moving body needs its mass and inertia"),
+                    format!(
+                        "link `{l}` has no <inertial>; a moving body needs its mass and inertia"
+                    ),
                 ));
             }
             body = body.merge(&Body::from_inertial(&links_by_name[l].inertial, &t));
@@ -615,7 +621,9 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
             "--out" => out = it.next().cloned(),
             "--name" => name = it.next().cloned(),
             s if s.starts_with("--") => {
-                return Err(TaskError::Other(format!("import-urdf: unknown option `{s}`")))
+                return Err(TaskError::Other(format!(
+                    "import-urdf: unknown option `{s}`"
+                )))
             }
             s => file = Some(s.to_string()),
         }
@@ -639,7 +647,8 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
             e.render(&out.display().to_string())
         ))
     })?;
-    write_atomic(&out, &imp.text).map_err(|e| TaskError::Other(format!("{}: {e}", out.display())))?;
+    write_atomic(&out, &imp.text)
+        .map_err(|e| TaskError::Other(format!("{}: {e}", out.display())))?;
     println!(
         "{}: {} joints ({}){} -> {}",
         file,

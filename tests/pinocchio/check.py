@@ -1,0 +1,231 @@
+#!/usr/bin/env python3
+"""Pinocchio cross-check of the generated rigid-body dynamics.
+
+For every exported model (JSON written by `verify export`, the same files the
+CasADi check reads) that has a `kinematics` block, Pinocchio computes
+
+    M(q)      pinocchio.crba (upper triangle, symmetrised)
+    C(q, v)   pinocchio.computeCoriolisMatrix
+    G(q)      pinocchio.computeGeneralizedGravity
+    tau       pinocchio.rnea(q, v, a) with a = the generated dynamics' q-ddot for u
+
+and compares them with the generated `mass_matrix`, `coriolis_matrix`,
+`gravity` and `dynamics` at every exported sample state (240 per model):
+relative error (entry error / largest entry of that output) <= 1e-9, and
+rnea(q, v, a) must give back the input torque u.
+
+Two Pinocchio models per arm, where available:
+- `urdf`: the original URDF file (arm-models/urdf/), loaded by Pinocchio's
+  own parser, joints off the imported chain locked at zero
+  (pinocchio.buildReducedModel). This checks the importer (chain, merged
+  fixed links, frames) as well as the derivation.
+- `kinematics`: built joint by joint with Pinocchio's API from the exported
+  kinematics block (DH or URDF convention), parameters at their defaults.
+  This covers the DH models (PUMA 560, SCARA), which have no URDF.
+
+usage: check.py [--report FILE] [--models DIR] MODEL.json...
+"""
+
+import json
+import math
+import os
+import re
+import sys
+
+import numpy as np
+import pinocchio as pin
+
+TOL = 1e-9
+
+
+def value(text, env):
+    """An arm-language constant expression as a float."""
+    src = text.replace("^", "**")
+    ns = dict(env)
+    ns.update({"pi": math.pi, "sin": math.sin, "cos": math.cos, "tan": math.tan,
+               "exp": math.exp, "ln": math.log, "sqrt": math.sqrt})
+    return float(eval(src, {"__builtins__": {}}, ns))  # noqa: S307 - our own model text
+
+
+def rx(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def ry(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def rz(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def se3(r=None, p=None):
+    return pin.SE3(np.eye(3) if r is None else r, np.zeros(3) if p is None else np.array(p, dtype=float))
+
+
+def model_from_kinematics(model):
+    """A Pinocchio model built from the exported kinematics block."""
+    env = {name: v for name, v in model["params"]}
+    k = model["kinematics"]
+    v = lambda t: value(t, env)  # noqa: E731
+    pm = pin.Model()
+    pm.gravity.linear = np.array([v(t) for t in k["gravity"]])
+    pm.gravity.angular = np.zeros(3)
+    parent = 0
+    post_prev = se3()  # fixed transform after the previous joint's motion
+    for i, link in enumerate(k["links"]):
+        rev = link["joint"] == "revolute"
+        if k["convention"] == "urdf":
+            xyz = [v(t) for t in link["xyz"]]
+            r, p_, y = [v(t) for t in link["rpy"]]
+            placement = se3(rz(y) @ ry(p_) @ rx(r), xyz)
+            axis = np.array([v(t) for t in link["axis"]])
+            post = se3()
+        else:
+            a, alpha, d, theta = [v(t) for t in link["dh"]]
+            axis = np.array([0.0, 0.0, 1.0])
+            if k["convention"] == "dh_standard":
+                placement = post_prev * se3(rz(theta))
+                post = se3(None, [0, 0, d]) * se3(None, [a, 0, 0]) * se3(rx(alpha))
+            else:
+                placement = post_prev * se3(rx(alpha)) * se3(None, [a, 0, 0]) * se3(rz(theta))
+                post = se3(None, [0, 0, d])
+        joint = pin.JointModelRevoluteUnaligned(axis) if rev else pin.JointModelPrismaticUnaligned(axis)
+        jid = pm.addJoint(parent, joint, placement, f"j{i + 1}")
+        m = v(link["mass"])
+        com = np.array([v(t) for t in link["com"]])
+        ixx, ixy, ixz, iyy, iyz, izz = [v(t) for t in link["inertia"]]
+        inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        body = pin.Inertia(m, post.rotation @ com + post.translation, post.rotation @ inertia @ post.rotation.T)
+        pm.appendBodyToJoint(jid, body, se3())
+        parent = jid
+        post_prev = post
+    return pm
+
+
+def urdf_source(models_dir, name):
+    """(URDF path, tip, URDF joint names) from an imported arm file's header."""
+    path = os.path.join(models_dir, f"{name}.rs")
+    if not os.path.exists(path):
+        return None
+    with open(path) as f:
+        head = f.read(4000)
+    m = re.search(r"import-urdf (\S+) --tip (\S+)`", head)
+    j = re.search(r"Joints q1\.\.q\d+ are the URDF joints ([^\n]+)\.\n", head)
+    if not m or not j:
+        return None
+    urdf = os.path.join(os.path.dirname(models_dir.rstrip("/")), "urdf", m.group(1))
+    return urdf, m.group(2), [s.strip() for s in j.group(1).split(",")]
+
+
+def model_from_urdf(urdf, joints):
+    full = pin.buildModelFromUrdf(urdf)
+    keep = set(joints)
+    lock = [jid for jid in range(1, full.njoints) if full.names[jid] not in keep]
+    reduced = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
+    names = list(reduced.names)[1:]
+    if names != joints:
+        raise SystemExit(f"{urdf}: Pinocchio's joint order {names} differs from the arm's {joints}")
+    return reduced, [full.names[j] for j in lock]
+
+
+def compare(pm, model):
+    n = len(model["joints"])
+    if pm.nq != n or pm.nv != n:
+        raise SystemExit(f"{model['model']}: Pinocchio model has nq={pm.nq}, nv={pm.nv}, expected {n}")
+    data = pm.createData()
+    worst = {"mass_matrix": 0.0, "coriolis_matrix": 0.0, "gravity": 0.0, "rnea(q, v, a) = u": 0.0}
+    failures = []
+    for k, smp in enumerate(model["samples"]):
+        x = np.array(smp["x"])
+        q, v = x[:n], x[n:]
+        u = np.array(smp["u"])
+        vals = smp["values"]
+        M = pin.crba(pm, data, q).copy()
+        M = np.triu(M) + np.triu(M, 1).T
+        C = pin.computeCoriolisMatrix(pm, data, q, v).copy()
+        G = pin.computeGeneralizedGravity(pm, data, q).copy()
+        a = np.array(vals["dynamics"])[n:]
+        tau = pin.rnea(pm, data, q, v, a).copy()
+        pairs = {
+            "mass_matrix": (np.array(vals["mass_matrix"]), M.reshape(-1)),
+            "coriolis_matrix": (np.array(vals["coriolis_matrix"]), C.reshape(-1)),
+            "gravity": (np.array(vals["gravity"]), G),
+            "rnea(q, v, a) = u": (u, tau),
+        }
+        for name, (got, want) in pairs.items():
+            scale = max(np.max(np.abs(want)), 1e-300)
+            rel = np.abs(got - want) / scale
+            i = int(np.argmax(rel))
+            worst[name] = max(worst[name], float(rel[i]))
+            if rel[i] > TOL:
+                failures.append(f"{name}: entry {i} at sample {k}: generated {got[i]!r}, Pinocchio {want[i]!r}, "
+                                f"relative error {rel[i]:.3e} > {TOL:g}")
+    return worst, failures
+
+
+def main(argv):
+    report_path, models_dir, files = None, "arm-models/src", []
+    it = iter(argv)
+    for a in it:
+        if a == "--report":
+            report_path = next(it)
+        elif a == "--models":
+            models_dir = next(it)
+        else:
+            files.append(a)
+    if not files:
+        print(__doc__, file=sys.stderr)
+        return 2
+    lines = [f"# Pinocchio cross-check (pinocchio {pin.__version__})", "",
+             f"Relative error per output and state: |generated - Pinocchio| / max |Pinocchio|; limit {TOL:g}.", "",
+             "| model | Pinocchio model | states | M | C | G | rnea(q, v, a) = u | verdict |",
+             "|---|---|---|---|---|---|---|---|"]
+    failed = False
+    checked = 0
+    notes = []
+    for path in files:
+        with open(path) as f:
+            model = json.load(f)
+        if model.get("kinematics") is None:
+            notes.append(f"- {model['model']}: M, C, G typed in (no kinematic description): not checked here.")
+            continue
+        variants = [("kinematics", model_from_kinematics(model))]
+        src = urdf_source(models_dir, model["model"])
+        if src is not None:
+            urdf, tip, joints = src
+            pm, locked = model_from_urdf(urdf, joints)
+            label = f"urdf `{os.path.basename(urdf)}`"
+            if locked:
+                label += f" (locked: {', '.join(locked)})"
+            variants.insert(0, (label, pm))
+        for label, pm in variants:
+            worst, failures = compare(pm, model)
+            checked += 1
+            ok = not failures
+            failed |= not ok
+            lines.append(f"| {model['model']} | {label} | {len(model['samples'])} | "
+                         + " | ".join(f"{worst[k]:.1e}" for k in worst) + f" | {'ok' if ok else 'FAIL'} |")
+            if failures:
+                notes.append(f"- **{model['model']} vs {label}: {len(failures)} failure(s)**")
+                notes += [f"  - {x}" for x in failures[:10]]
+    lines += [""] + notes
+    text = "\n".join(lines)
+    print(text)
+    if report_path:
+        with open(report_path, "w") as f:
+            f.write(text + "\n")
+    if checked == 0:
+        print("no model with a kinematics block was given", file=sys.stderr)
+        return 1
+    if failed:
+        print("Pinocchio verification FAILED", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
