@@ -12,3 +12,4 @@ include!("puma560.rs");
 include!("ur5.rs");
 include!("panda.rs");
 include!("z1.rs");
+include!("tilted2.rs");

@@ -44,3 +44,5 @@ pub mod ur5;
 pub mod panda;
 #[rustfmt::skip]
 pub mod z1;
+#[rustfmt::skip]
+pub mod tilted2;

@@ -6,6 +6,7 @@ crate::impl_arm!(Panda, panda, false);
 crate::impl_arm!(Planar2, planar2, true);
 crate::impl_arm!(Puma560, puma560, false);
 crate::impl_arm!(Scara, scara, true);
+crate::impl_arm!(Tilted2, tilted2, true);
 crate::impl_arm!(Ur5, ur5, false);
 crate::impl_arm!(Z1, z1, false);
 
@@ -57,6 +58,16 @@ pub const ARMS: &[crate::arm::ArmInfo] = &[
         eval_default: |f, i| <Scara as crate::arm::Arm>::eval(&Default::default(), f, i),
         weights_default: || {
             let p = crate::scara::Params::default();
+            crate::arm::default_weights(&p.q_weight, &p.r_weight)
+        },
+        jacobians: true,
+    },
+    crate::arm::ArmInfo {
+        name: "tilted2",
+        dof: crate::tilted2::DOF,
+        eval_default: |f, i| <Tilted2 as crate::arm::Arm>::eval(&Default::default(), f, i),
+        weights_default: || {
+            let p = crate::tilted2::Params::default();
             crate::arm::default_weights(&p.q_weight, &p.r_weight)
         },
         jacobians: true,

@@ -139,7 +139,6 @@ pub struct ArmDef {
 }
 
 const FIELDS: [&str; 11] = [
-    "jacobians",
     "name",
     "joints",
     "params",
@@ -150,6 +149,7 @@ const FIELDS: [&str; 11] = [
     "potential",
     "q_weight",
     "r_weight",
+    "jacobians",
 ];
 
 /// Splits a token sequence at top-level commas. Each piece carries the span of

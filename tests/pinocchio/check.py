@@ -134,14 +134,26 @@ def model_from_urdf(urdf, joints):
 
 def compare(pm, model):
     n = len(model["joints"])
-    if pm.nq != n or pm.nv != n:
-        raise SystemExit(f"{model['model']}: Pinocchio model has nq={pm.nq}, nv={pm.nv}, expected {n}")
+    if pm.nv != n:
+        raise SystemExit(f"{model['model']}: Pinocchio model has nv={pm.nv}, expected {n}")
+
+    def config(q):
+        """Pinocchio's configuration vector: a continuous joint is (cos q, sin q)."""
+        out = np.zeros(pm.nq)
+        for j in pm.joints[1:]:
+            if j.nq == 2 and j.nv == 1:
+                out[j.idx_q:j.idx_q + 2] = [math.cos(q[j.idx_v]), math.sin(q[j.idx_v])]
+            elif j.nq == j.nv:
+                out[j.idx_q:j.idx_q + j.nq] = q[j.idx_v:j.idx_v + j.nv]
+            else:
+                raise SystemExit(f"{model['model']}: unsupported Pinocchio joint {j.shortname()}")
+        return out
     data = pm.createData()
     worst = {"mass_matrix": 0.0, "coriolis_matrix": 0.0, "gravity": 0.0, "rnea(q, v, a) = u": 0.0}
     failures = []
     for k, smp in enumerate(model["samples"]):
         x = np.array(smp["x"])
-        q, v = x[:n], x[n:]
+        q, v = config(x[:n]), x[n:]
         u = np.array(smp["u"])
         vals = smp["values"]
         M = pin.crba(pm, data, q).copy()

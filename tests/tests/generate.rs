@@ -16,13 +16,26 @@ fn checked_in_generated_code_is_fresh() {
     }
 }
 
+/// Every model file of arm-models/src.
+fn model_files() -> Vec<String> {
+    let dir = xtask::workspace_root().join("arm-models/src");
+    let mut files: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|f| f.ends_with(".rs") && f != "lib.rs")
+        .collect();
+    files.sort();
+    files
+}
+
 fn model_text(file: &str) -> String {
     std::fs::read_to_string(xtask::workspace_root().join("arm-models/src").join(file)).unwrap()
 }
 
 #[test]
 fn macro_expansion_is_the_module_the_xtask_writes() {
-    for file in ["cylindrical.rs", "planar2.rs"] {
+    for file in model_files() {
+        let file = file.as_str();
         let text = model_text(file);
         let (body, span) = riccati_core::find_arm_blocks(&text).unwrap().remove(0);
         let expansion: syn::ItemMod = syn::parse2(riccati_core::expand(body)).unwrap();
@@ -156,8 +169,8 @@ fn readme_example_is_the_generated_crate_doctest() {
 #[test]
 fn operation_counts_do_not_grow() {
     let mut got = String::new();
-    for file in ["cylindrical.rs", "planar2.rs"] {
-        for m in riccati_core::generate_from_file(&model_text(file)).unwrap() {
+    for file in model_files() {
+        for m in riccati_core::generate_from_file(&model_text(&file)).unwrap() {
             for (f, ops) in &m.stats {
                 got.push_str(&format!("{} {f} {}\n", m.name, ops.total()));
             }

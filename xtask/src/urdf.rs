@@ -269,8 +269,23 @@ pub fn import(urdf_path: &Path, tip: Option<&str>, name: &str) -> Result<Importe
     let file = urdf_path.display().to_string();
     let text = std::fs::read_to_string(urdf_path)
         .map_err(|e| TaskError::BadInput(format!("{file}: cannot read: {e}")))?;
-    let robot = urdf_rs::read_from_string(&text)
-        .map_err(|e| TaskError::BadInput(format!("{file}:1:1: malformed URDF: {e}")))?;
+    let robot = urdf_rs::read_from_string(&text).map_err(|e| {
+        let msg = e.to_string();
+        // The XML parsers say "Line: L, Column: C" (0- or 1-based by parser); point there.
+        let num = |key: &str| -> Option<usize> {
+            let rest = &msg[msg.find(key)? + key.len()..];
+            rest.trim_start()
+                .split(|c: char| !c.is_ascii_digit())
+                .next()?
+                .parse()
+                .ok()
+        };
+        let (l, c) = (
+            num("Line:").unwrap_or(1).max(1),
+            num("Column:").unwrap_or(1).max(1),
+        );
+        TaskError::BadInput(format!("{file}:{l}:{c}: malformed URDF: {msg}"))
+    })?;
     if robot.links.is_empty() {
         return Err(TaskError::BadInput(format!(
             "{file}:1:1: the URDF has no links"

@@ -205,3 +205,84 @@ fn usage_errors_are_reported() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent.rs"));
 }
+
+/// `cargo xtask import-urdf` on bad URDFs: exit 2, `file:line:col: message`
+/// pointing at the offending element, and no output file.
+#[test]
+fn import_urdf_rejects_bad_files_and_writes_nothing() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/urdf");
+    let cases = [
+        ("branching.urdf", 4, "the chain branches at link `base`"),
+        ("floating.urdf", 11, "joint `j2` is floating"),
+        ("planar.urdf", 11, "joint `j2` is planar"),
+        ("missing_inertial.urdf", 7, "link `l2` has no <inertial>"),
+        ("malformed.urdf", 10, "malformed URDF"),
+    ];
+    for (file, line, msg) in cases {
+        let out_dir = scratch(file);
+        let out = out_dir.join("arm.rs");
+        let path = dir.join(file);
+        let res = xtask()
+            .args(["import-urdf"])
+            .arg(&path)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&res.stderr);
+        assert_eq!(res.status.code(), Some(2), "{file}: {stderr}");
+        let prefix = format!("{}:{line}:", path.display());
+        assert!(
+            stderr.starts_with(&prefix),
+            "{file}: expected `{prefix}..`, got {stderr}"
+        );
+        assert!(stderr.contains(msg), "{file}: expected `{msg}` in {stderr}");
+        assert!(!out.exists(), "{file}: wrote {}", out.display());
+    }
+    // A tip that is not a link.
+    let out = scratch("tip").join("arm.rs");
+    let res = xtask()
+        .args(["import-urdf"])
+        .arg(dir.join("branching.urdf"))
+        .args(["--tip", "nowhere", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(res.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&res.stderr).contains("--tip `nowhere` is not a link"));
+    assert!(!out.exists());
+}
+
+/// Every committed arm file that came from a URDF is what the importer makes
+/// of the committed URDF today (the import's staleness test).
+#[test]
+fn imported_arm_files_are_fresh() {
+    let root = xtask::workspace_root();
+    let mut checked = 0;
+    for entry in std::fs::read_dir(root.join("arm-models/src")).unwrap() {
+        let path = entry.unwrap().path();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let Some(cmd) = text
+            .lines()
+            .next()
+            .and_then(|l| l.strip_prefix("// Imported by `cargo xtask import-urdf "))
+        else {
+            continue;
+        };
+        let cmd = cmd.split('`').next().unwrap();
+        let parts: Vec<&str> = cmd.split_whitespace().collect();
+        let (urdf, tip) = (parts[0], parts[2]);
+        let name = path.file_stem().unwrap().to_str().unwrap();
+        let imp =
+            xtask::urdf::import(&root.join("arm-models/urdf").join(urdf), Some(tip), name).unwrap();
+        assert_eq!(
+            imp.text,
+            text,
+            "{}: stale; re-run `cargo xtask import-urdf arm-models/urdf/{urdf} --tip {tip} --out {}`",
+            path.display(),
+            path.display()
+        );
+        checked += 1;
+    }
+    assert!(checked >= 4, "only {checked} imported arm files");
+}

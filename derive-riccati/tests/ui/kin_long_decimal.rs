@@ -1,0 +1,17 @@
+derive_riccati::arm! {
+    name: arm2,
+    joints: [q1, q2],
+    params: { m1: 1.0, m2: 1.0, l1: 1.0, l2: 1.0, g: 9.81 },
+    kinematics: {
+        gravity: [0, -g, 0],
+        convention: dh_standard,
+        links: [
+            { joint: revolute, dh: [l1, 0, 0, 0], mass: 1.9395459744603157e-7 },
+            { joint: revolute, dh: [l2, 0, 0, 0], mass: m2 },
+        ],
+    },
+    q_weight: [10, 10, 1, 1],
+    r_weight: [0.01, 0.01],
+}
+
+fn main() {}

@@ -1,0 +1,247 @@
+//! Properties every arm must have, checked on the generated code of every
+//! model in arm-models (through the registry, so a new model is covered
+//! without editing this file): M symmetric positive definite, Ṁ − 2C
+//! skew-symmetric (Ṁ by central differences of the generated M along q̇),
+//! G = ∂V/∂q (∂V by central differences of the model's V where the model has
+//! one), the inverse of the dynamics (M q̈ + C q̇ + G = u), and that the
+//! kinematics derivation of the planar 2R arm gives exactly the M typed into
+//! planar2.rs.
+
+use generated::arm::{Function, Inputs};
+use generated::registry::ARMS;
+use nalgebra::{DMatrix, DVector};
+use riccati_core::expr::Evaluator;
+use riccati_core::rng::Rng;
+use tests::load_model;
+
+const STATES: usize = 200;
+
+fn eval(f: Function, arm: &generated::arm::ArmInfo, x: &[f64], u: &[f64]) -> Vec<f64> {
+    let inputs = Inputs {
+        x,
+        x_ref: x,
+        u,
+        s: &[],
+    };
+    (arm.eval_default)(f, &inputs).expect("sizes")
+}
+
+fn states(arm: &generated::arm::ArmInfo) -> Vec<(Vec<f64>, Vec<f64>)> {
+    let n = arm.dof;
+    let mut rng = Rng::new(0x9e37_79b9_7f4a_7c15 ^ arm.name.len() as u64);
+    (0..STATES)
+        .map(|_| {
+            let mut x: Vec<f64> = (0..2 * n).map(|_| rng.uniform(-3.0, 3.0)).collect();
+            if arm.name == "cylindrical" {
+                // q2 is a radius there: keep it positive (M is singular at 0).
+                x[1] = rng.uniform(0.05, 3.0);
+            }
+            let u = (0..n).map(|_| rng.uniform(-10.0, 10.0)).collect();
+            (x, u)
+        })
+        .collect()
+}
+
+#[test]
+fn mass_matrix_is_symmetric_positive_definite() {
+    for arm in ARMS {
+        let n = arm.dof;
+        for (x, u) in states(arm) {
+            let m = DMatrix::from_row_slice(n, n, &eval(Function::MassMatrix, arm, &x, &u));
+            let asym = (&m - m.transpose()).amax();
+            assert!(
+                asym <= 1e-12 * m.amax(),
+                "{}: M not symmetric at {x:?}",
+                arm.name
+            );
+            let eig = m.clone().symmetric_eigen().eigenvalues;
+            assert!(
+                eig.min() > 1e-9 * eig.max(),
+                "{}: M not positive definite at {x:?}: eigenvalues {eig}",
+                arm.name
+            );
+        }
+    }
+}
+
+#[test]
+fn mdot_minus_2c_is_skew_for_every_model() {
+    for arm in ARMS {
+        let n = arm.dof;
+        for (x, u) in states(arm) {
+            let h = 1e-5;
+            let (q, dq) = x.split_at(n);
+            let shifted = |sign: f64| -> DMatrix<f64> {
+                let mut xs = x.clone();
+                for k in 0..n {
+                    xs[k] = q[k] + sign * h * dq[k];
+                }
+                DMatrix::from_row_slice(n, n, &eval(Function::MassMatrix, arm, &xs, &u))
+            };
+            let mdot = (shifted(1.0) - shifted(-1.0)) / (2.0 * h);
+            let c = DMatrix::from_row_slice(n, n, &eval(Function::CoriolisMatrix, arm, &x, &u));
+            let w = &mdot - 2.0 * &c;
+            let sym = &w + w.transpose();
+            let scale = 1.0 + mdot.amax() + c.amax();
+            assert!(
+                sym.amax() <= 1e-6 * scale,
+                "{}: Ṁ − 2C not skew at {x:?}: (Ṁ−2C) + (Ṁ−2C)ᵀ = {sym}",
+                arm.name
+            );
+        }
+    }
+}
+
+#[test]
+fn dynamics_solve_the_equation_of_motion() {
+    for arm in ARMS {
+        let n = arm.dof;
+        for (x, u) in states(arm) {
+            let m = DMatrix::from_row_slice(n, n, &eval(Function::MassMatrix, arm, &x, &u));
+            let c = DMatrix::from_row_slice(n, n, &eval(Function::CoriolisMatrix, arm, &x, &u));
+            let g = DVector::from_vec(eval(Function::Gravity, arm, &x, &u));
+            let xdot = eval(Function::Dynamics, arm, &x, &u);
+            let dq = DVector::from_row_slice(&x[n..]);
+            let qdd = DVector::from_row_slice(&xdot[n..]);
+            assert_eq!(&xdot[..n], &x[n..], "{}: q̇ part of ẋ", arm.name);
+            let tau = &m * &qdd + &c * &dq + &g;
+            let u = DVector::from_vec(u);
+            let err = (&tau - &u).amax();
+            let scale = 1.0 + u.amax() + (&m * &qdd).amax() + (&c * &dq).amax() + g.amax();
+            assert!(
+                err <= 1e-10 * scale,
+                "{}: M q̈ + C q̇ + G − u = {err:e} at {x:?}",
+                arm.name
+            );
+        }
+    }
+}
+
+/// Model files in arm-models/src (each holds one arm).
+fn model_files() -> Vec<String> {
+    let dir = xtask::workspace_root().join("arm-models/src");
+    let mut files: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|f| f.ends_with(".rs") && f != "lib.rs")
+        .collect();
+    files.sort();
+    files
+}
+
+#[test]
+fn every_model_file_is_generated_and_registered() {
+    let names: Vec<&str> = ARMS.iter().map(|a| a.name).collect();
+    for file in model_files() {
+        let m = load_model(&file);
+        assert!(
+            names.contains(&m.name.as_str()),
+            "{file}: `{}` is not in the registry",
+            m.name
+        );
+    }
+    assert_eq!(names.len(), model_files().len());
+}
+
+#[test]
+fn gravity_is_the_gradient_of_the_potential() {
+    let mut checked = 0;
+    for file in model_files() {
+        let m = load_model(&file);
+        let Some(v) = m.potential else { continue };
+        let arm = ARMS.iter().find(|a| a.name == m.name).unwrap();
+        let n = m.dof();
+        let ev = Evaluator::new(&m.ctx, &[v]);
+        let params: Vec<f64> = m.params.iter().map(|(_, v)| *v).collect();
+        let env = |x: &[f64]| -> Vec<f64> {
+            let mut e = x.to_vec();
+            e.extend(&params);
+            // Symbols after the parameters (the kinematics block's `pi`) never
+            // reach V; give them a value anyway.
+            e.resize(m.ctx.symbol_count(), std::f64::consts::PI);
+            e
+        };
+        for (x, u) in states(arm) {
+            let g = eval(Function::Gravity, arm, &x, &u);
+            let h = 1e-6;
+            for k in 0..n {
+                let mut xp = x.clone();
+                let mut xm = x.clone();
+                xp[k] += h;
+                xm[k] -= h;
+                let fd = (ev.eval(&env(&xp))[0] - ev.eval(&env(&xm))[0]) / (2.0 * h);
+                let scale = 1.0 + g.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+                assert!(
+                    (fd - g[k]).abs() <= 1e-6 * scale,
+                    "{file}: G[{k}] = {} but ∂V/∂q{} ≈ {fd} at {x:?}",
+                    g[k],
+                    k + 1
+                );
+            }
+        }
+        checked += 1;
+    }
+    assert!(checked >= 6, "only {checked} models have a potential");
+}
+
+/// The kinematics block derives, term for term, the M a person types for the
+/// planar 2R arm; G agrees numerically (it comes out as s1 c2 + c1 s2 where
+/// planar2.rs writes sin(q1 + q2)).
+#[test]
+fn planar_2r_from_dh_is_the_typed_planar2() {
+    let typed = load_model("planar2.rs");
+    let text = r#"
+        derive_riccati::arm! {
+            name: planar2,
+            joints: [q1, q2],
+            params: { m1: 1.0, m2: 1.0, l1: 1.0, l2: 1.0, g: 9.81 },
+            kinematics: {
+                gravity: [0, -g, 0],
+                convention: dh_standard,
+                links: [
+                    { joint: revolute, dh: [l1, 0, 0, 0], mass: m1 },
+                    { joint: revolute, dh: [l2, 0, 0, 0], mass: m2 },
+                ],
+            },
+            q_weight: [10, 10, 1, 1],
+            r_weight: [0.01, 0.01],
+        }
+    "#;
+    let dh = riccati_core::models_from_file(text).unwrap().remove(0);
+    let mut typed = typed;
+    for i in 0..2 {
+        for j in 0..2 {
+            // Both in one arena: the expanded forms are normal forms, so equal
+            // expressions are the same node.
+            let a =
+                riccati_core::simplify::expand_trig(&mut typed.ctx, typed.mass[i][j], 100).unwrap();
+            let b = typed.ctx.import(&dh.ctx, dh.mass[i][j]);
+            let b = riccati_core::simplify::expand_trig(&mut typed.ctx, b, 100).unwrap();
+            assert_eq!(
+                a,
+                b,
+                "M[{i}][{j}]: {} vs {}",
+                typed.ctx.display(a),
+                typed.ctx.display(b)
+            );
+        }
+    }
+    let ev_t = Evaluator::new(&typed.ctx, &typed.gravity);
+    let ev_d = Evaluator::new(&dh.ctx, &dh.gravity);
+    let mut rng = Rng::new(5);
+    for _ in 0..100 {
+        let mut env: Vec<f64> = (0..4).map(|_| rng.uniform(-3.0, 3.0)).collect();
+        env.extend(typed.params.iter().map(|(_, v)| *v));
+        let mut env_d = env.clone();
+        env_d.resize(dh.ctx.symbol_count(), std::f64::consts::PI);
+        let (a, b) = (ev_t.eval(&env), ev_d.eval(&env_d));
+        for k in 0..2 {
+            assert!(
+                (a[k] - b[k]).abs() <= 1e-12 * (1.0 + a[k].abs()),
+                "G[{k}]: {} vs {}",
+                a[k],
+                b[k]
+            );
+        }
+    }
+}
