@@ -12,17 +12,21 @@ fn main() {
     println!("cargo:rerun-if-changed={}", manifest.display());
     let out = PathBuf::from(std::env::var("OUT_DIR").unwrap()).join("models.rs");
     let mut code = String::new();
-    let names: Vec<(String, usize)> = std::fs::read_to_string(&manifest)
+    let names: Vec<(String, usize, bool)> = std::fs::read_to_string(&manifest)
         .unwrap_or_default()
         .lines()
         .filter_map(|l| {
             let mut it = l.split_whitespace();
-            Some((it.next()?.to_string(), it.next()?.parse().ok()?))
+            Some((
+                it.next()?.to_string(),
+                it.next()?.parse().ok()?,
+                it.next().is_none_or(|j| j == "true"),
+            ))
         })
         .collect();
     let mut build = cc::Build::new();
     build.opt_level(3).warnings(false);
-    for (name, dof) in &names {
+    for (name, dof, jac) in &names {
         let rs = dir.join("rust").join(format!("{name}.rs"));
         println!("cargo:rerun-if-changed={}", rs.display());
         for c in [format!("{name}_casadi.c"), format!("{name}_wrap.c")] {
@@ -44,15 +48,20 @@ fn main() {
         let _ = writeln!(code, "    /// params = [model parameters, Q weights, R weights], as the CasADi functions take them.");
         let _ = writeln!(code, "    pub const PARAMS: &[f64] = &[{}];", params.trim());
         let _ = writeln!(code, "    extern \"C\" {{");
-        for f in ["riccati_rhs", "control", "dynamics", "riccati_jacobian_s"] {
+        let funcs: &[&str] = if *jac {
+            &["riccati_rhs", "control", "dynamics", "riccati_jacobian_s"]
+        } else {
+            &["riccati_rhs", "control", "dynamics"]
+        };
+        for f in funcs {
             let _ = writeln!(code, "        #[link_name = \"bench_{name}_{f}\"]\n        pub fn {f}(arg: *const *const f64, out: *mut f64);");
         }
         let _ = writeln!(code, "    }}\n}}");
-        let _ = writeln!(code, "crate::bench_model!({name}, {name}_casadi, {dof});");
+        let _ = writeln!(code, "crate::bench_model!({name}, {name}_casadi, {dof}, {jac});");
     }
     let list: Vec<String> = names
         .iter()
-        .map(|(n, _)| format!("{n}::Params::bench"))
+        .map(|(n, _, _)| format!("{n}::Params::bench"))
         .collect();
     let _ = writeln!(code, "/// Every prepared model's benchmark.\npub const MODELS: &[fn(&mut crate::Report)] = &[{}];", list.join(", "));
     if !names.is_empty() {

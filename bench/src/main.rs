@@ -119,7 +119,11 @@ pub mod dense {
 /// Benchmarks one prepared model: `bench_model!(module, casadi_module, DOF)`.
 #[macro_export]
 macro_rules! bench_model {
-    ($m:ident, $c:ident, $dof:literal) => {
+    (@jac true, $body:block) => {
+        $body
+    };
+    (@jac false, $body:block) => {};
+    ($m:ident, $c:ident, $dof:literal, $jac:tt) => {
         impl $m::Params {
             fn diag_q(&self) -> SVector<f64, { $dof * 2 }> {
                 SVector::from_column_slice(&self.q_weight)
@@ -258,7 +262,8 @@ macro_rules! bench_model {
                     black_box(&out);
                 });
                 report.push(name, "dynamics", ours, Some(nal), cas);
-                // riccati_jacobian_s
+                // riccati_jacobian_s (when the module has it)
+                $crate::bench_model!(@jac $jac, {
                 let ours = time_ns(|| {
                     black_box(g::riccati_jacobian_s(
                         black_box(&p),
@@ -277,6 +282,8 @@ macro_rules! bench_model {
                     black_box(&out);
                 });
                 report.push(name, "riccati_jacobian_s", ours, None, cas);
+                });
+                let _ = &mut out;
             }
         }
     };

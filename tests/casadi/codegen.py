@@ -36,7 +36,7 @@ def main(out_dir, files):
         funcs, _, _ = verify.build(model, prefix=f"{name}_")
         cg = ca.CodeGenerator(f"{name}_casadi.c", {"with_header": False, "casadi_real": "double"})
         wrap = ["#include <stdlib.h>", "typedef long long int casadi_int;", ""]
-        for fn in FUNCTIONS:
+        for fn in [f for f in FUNCTIONS if f in funcs]:
             f = funcs[fn]
             cg.add(f)
             full = f"{name}_{fn}"

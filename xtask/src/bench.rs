@@ -110,6 +110,11 @@ pub fn prepare() -> Result<(), TaskError> {
     for n in 2..=7 {
         sources.push((format!("nlink{n}"), planar_model(n)));
     }
+    // The dense 6- and 7-DOF arms imported from URDFs (no Jacobian functions).
+    for name in ["ur5", "panda"] {
+        let path = root.join(format!("arm-models/src/{name}.rs"));
+        sources.push((name.to_string(), io(fs::read_to_string(&path), &path)?));
+    }
     let mut manifest = String::new();
     let mut stats = String::new();
     let mut jsons = Vec::new();
@@ -181,7 +186,7 @@ pub fn prepare() -> Result<(), TaskError> {
             file.len(),
             ops.join(", ")
         );
-        let _ = writeln!(manifest, "{name} {}", model.dof());
+        let _ = writeln!(manifest, "{name} {} {}", model.dof(), model.jacobians);
         eprintln!(
             "{name}: generated in {:.3} s, {} bytes, release compile {:.2} s",
             gen_seconds,
@@ -317,7 +322,7 @@ pub fn bench() -> Result<(), TaskError> {
             nal.map_or("—".into(), |v| format!("{v:.1}")),
             rn.map_or("—".into(), |v| format!("{v:.3}"))
         );
-        if f == "riccati_rhs" {
+        if f == "riccati_rhs" && (m == "cylindrical" || m.starts_with("nlink")) {
             let target_n = if m == "cylindrical" { 0.1 } else { 0.3 };
             if rc > 0.6 {
                 misses.push(format!("{m} riccati_rhs: ours/CasADi = {rc:.2} > 0.6"));
