@@ -57,7 +57,7 @@ impl Default for Params {
         }
     }
 }
-/// M(q) of eq. 1 (symmetric positive definite, Property 1).
+/// M(q) of eq. 1 (symmetric positive definite, Property 1), derived from the kinematics: Σₖ mₖ Jvₖᵀ Jvₖ + Jωₖᵀ Iₖ Jωₖ with the Jacobians of link k in its own frame.
 pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let q2 = q[1];
     let t0 = q2.cos();
@@ -93,7 +93,7 @@ pub fn coriolis_matrix(
     let t4 = dq2 * t3;
     [[t4, t4 + dq1 * t3, 0.0], [dq1 * (0.5 * t1 + t2), 0.0, 0.0], [0.0, 0.0, 0.0]]
 }
-/// G(q) of eq. 1, derived from the model's potential as G = ∂V/∂q.
+/// G(q) of eq. 1, derived from the kinematics: G = ∂V/∂q with V = −Σₖ mₖ gᵀ p_cₖ (world-frame centres of mass).
 pub fn gravity(p: &Params, _q: &[f64; DOF]) -> [f64; DOF] {
     [0.0, 0.0, -p.g * p.m3]
 }

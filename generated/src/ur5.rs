@@ -143,7 +143,7 @@ impl Default for Params {
         }
     }
 }
-/// M(q) of eq. 1 (symmetric positive definite, Property 1).
+/// M(q) of eq. 1 (symmetric positive definite, Property 1), derived from the kinematics: Σₖ mₖ Jvₖᵀ Jvₖ + Jωₖᵀ Iₖ Jωₖ with the Jacobians of link k in its own frame.
 pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let q2 = q[1];
     let q3 = q[2];
@@ -1064,7 +1064,7 @@ pub fn coriolis_matrix(
         ],
     ]
 }
-/// G(q) of eq. 1, derived from the model's potential as G = ∂V/∂q.
+/// G(q) of eq. 1, derived from the kinematics: G = ∂V/∂q with V = −Σₖ mₖ gᵀ p_cₖ (world-frame centres of mass).
 pub fn gravity(p: &Params, q: &[f64; DOF]) -> [f64; DOF] {
     let q2 = q[1];
     let q3 = q[2];

@@ -257,7 +257,9 @@ pub fn generate(model: &mut Model) -> Module {
     } else {
         "C(q, q̇) of eq. 1, as written in the model."
     };
-    let g_doc = if model.potential.is_some() {
+    let g_doc = if model.source.kinematics.is_some() {
+        "G(q) of eq. 1, derived from the kinematics: G = ∂V/∂q with V = −Σₖ mₖ gᵀ p_cₖ (world-frame centres of mass)."
+    } else if model.potential.is_some() {
         "G(q) of eq. 1, derived from the model's potential as G = ∂V/∂q."
     } else {
         "G(q) of eq. 1, as written in the model."
@@ -266,7 +268,11 @@ pub fn generate(model: &mut Model) -> Module {
         (
             FnSpec {
                 name: "mass_matrix",
-                doc: docs(&["M(q) of eq. 1 (symmetric positive definite, Property 1)."]),
+                doc: docs(&[if model.source.kinematics.is_some() {
+                    "M(q) of eq. 1 (symmetric positive definite, Property 1), derived from the kinematics: Σₖ mₖ Jvₖᵀ Jvₖ + Jωₖᵀ Iₖ Jωₖ with the Jacobians of link k in its own frame."
+                } else {
+                    "M(q) of eq. 1 (symmetric positive definite, Property 1)."
+                }]),
                 args: vec![("p", p_ty.clone()), ("q", q_ty.clone())],
                 ret: mat(quote!(DOF), quote!(DOF)),
                 shape: Shape::Matrix(model.mass.clone()),
