@@ -57,7 +57,10 @@ fn main() {
             let _ = writeln!(code, "        #[link_name = \"bench_{name}_{f}\"]\n        pub fn {f}(arg: *const *const f64, out: *mut f64);");
         }
         let _ = writeln!(code, "    }}\n}}");
-        let _ = writeln!(code, "crate::bench_model!({name}, {name}_casadi, {dof}, {jac});");
+        let _ = writeln!(
+            code,
+            "crate::bench_model!({name}, {name}_casadi, {dof}, {jac});"
+        );
     }
     let list: Vec<String> = names
         .iter()

@@ -12,6 +12,6 @@ derive_riccati::arm! {
         [m2*l2^2 + m2*l1*l2*cos(q2), m2*l2^2],
     ],
     potential: (m1 + m2)*g*l1*sin(q1) + m2*g*l2*sin(q1 + q2),
-    q_weight: [10, 10, 1, 1],
+    q_weight: [100, 100, 1, 1],
     r_weight: [0.01, 0.01],
 }

@@ -46,6 +46,11 @@ derive_riccati::arm! {
         ],
     },
     q_weight: [100, 100, 100, 100, 100, 100, 1, 1, 1, 1, 1, 1],
-    r_weight: [0.01, 0.01, 0.01, 0.01, 0.01, 0.01],
+    // R from a closed-loop bandwidth of ≈ 20 rad/s per joint at q = 0,
+    // rᵢ ≈ qᵢ / (20⁴ Mᵢᵢ(0)²) with Mᵢᵢ(0) = 3.18, 2.13, 0.362, 1.64e-3, 6.4e-4,
+    // 4e-5 kg m² (computed with Pinocchio): the rigid-link wrist is so light
+    // (no rotor inertia here) that a uniform R makes the SDRE loop stiff
+    // beyond what an explicit integrator can follow.
+    r_weight: [1e-4, 1e-4, 5e-3, 200, 1500, 4e5],
     jacobians: false,
 }

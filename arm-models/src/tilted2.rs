@@ -44,6 +44,7 @@ derive_riccati::arm! {
         ],
     },
     q_weight: [100, 100, 1, 1],
-    r_weight: [0.01, 0.01],
+    // R: closed-loop bandwidth ≈ 20 rad/s per joint at q = 0, rᵢ = 100 / (20⁴ Mᵢᵢ(0)²).
+    r_weight: [1.4e-1, 2.8e0],
     jacobians: true,
 }

@@ -108,6 +108,7 @@ derive_riccati::arm! {
         ],
     },
     q_weight: [100, 100, 100, 100, 100, 100, 1, 1, 1, 1, 1, 1],
-    r_weight: [0.01, 0.01, 0.01, 0.01, 0.01, 0.01],
+    // R: closed-loop bandwidth ≈ 20 rad/s per joint at q = 0, rᵢ = 100 / (20⁴ Mᵢᵢ(0)²).
+    r_weight: [4.9e-2, 4.3e-2, 6.9e-3, 2.2e-1, 1.2e0, 1.1e3],
     jacobians: false,
 }

@@ -37,7 +37,7 @@ impl Default for Params {
             l1: 1.0,
             l2: 1.0,
             g: 9.81,
-            q_weight: [10.0, 10.0, 1.0, 1.0],
+            q_weight: [100.0, 100.0, 1.0, 1.0],
             r_weight: [0.01, 0.01],
         }
     }

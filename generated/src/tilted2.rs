@@ -83,7 +83,7 @@ impl Default for Params {
             i2yy: 0.014070588235294116,
             i2zz: 0.0021,
             q_weight: [100.0, 100.0, 1.0, 1.0],
-            r_weight: [0.01, 0.01],
+            r_weight: [0.14, 2.8],
         }
     }
 }

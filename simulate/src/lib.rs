@@ -146,6 +146,23 @@ pub fn paper_reference(t: f64) -> Vec<f64> {
     ]
 }
 
+/// The default reference of `cargo xtask simulate` for an arm of `dof`
+/// joints other than the paper's: qᵢ_d = ½ sin(t + i), q̇ᵢ_d = ½ cos(t + i)
+/// (i = 0-based joint index), smooth and consistent (q̇_d = d/dt q_d).
+pub fn default_reference(dof: usize) -> impl Fn(f64) -> Vec<f64> {
+    move |t| {
+        (0..2 * dof)
+            .map(|i| {
+                if i < dof {
+                    0.5 * (t + i as f64).sin()
+                } else {
+                    0.5 * (t + (i - dof) as f64).cos()
+                }
+            })
+            .collect()
+    }
+}
+
 /// The paper's initial condition x0 = (0.5, 2.25, 0.75, 0, 0, 0).
 pub const PAPER_X0: [f64; 6] = [0.5, 2.25, 0.75, 0.0, 0.0, 0.0];
 

@@ -168,3 +168,50 @@ fn figures_are_written_without_nan() {
         );
     }
 }
+
+/// Every generated arm: its default Q and R make the SDRE controller track
+/// the default smooth reference of `cargo xtask simulate` (½ sin(t + i)) from
+/// rest at q = 0, without divergence. Threshold: RMS tracking error over
+/// t ∈ [2, 4] s below 0.05 rad (or m) on every joint; the measured values are
+/// printed (`--nocapture`) and quoted in the README.
+#[test]
+fn sdre_tracks_a_smooth_reference_on_every_arm() {
+    let settings = Settings {
+        t_end: 4.0,
+        ..Settings::default()
+    };
+    for arm in generated::registry::ARMS {
+        if arm.name == "cylindrical" {
+            continue; // the paper's case, above
+        }
+        let plant = Plant::by_name(arm.name).unwrap();
+        let n = arm.dof;
+        let mut c = by_name("sdre", None).unwrap();
+        let reference = simulate::default_reference(n);
+        let tr = simulate(
+            plant,
+            c.as_mut(),
+            &reference,
+            &vec![0.0; 2 * n],
+            &settings,
+            |_| {},
+        );
+        assert!(tr.divergence.is_none(), "{}: {:?}", arm.name, tr.divergence);
+        let m = tr.metrics(2.0);
+        println!(
+            "{}: RMS {:?}, max |u| {:?}",
+            arm.name,
+            m.rms_error
+                .iter()
+                .map(|v| format!("{v:.4}"))
+                .collect::<Vec<_>>(),
+            m.max_u
+                .iter()
+                .map(|v| format!("{v:.1}"))
+                .collect::<Vec<_>>()
+        );
+        for (i, e) in m.rms_error.iter().enumerate() {
+            assert!(*e < 0.05, "{} joint {}: RMS {e}", arm.name, i + 1);
+        }
+    }
+}

@@ -574,7 +574,7 @@ pub fn import(urdf_path: &Path, tip: Option<&str>, name: &str) -> Result<Importe
         let _ = writeln!(ptext, "        {k}: {v:?},");
     }
     let q_weight: Vec<&str> = (0..n).map(|_| "100").chain((0..n).map(|_| "1")).collect();
-    let r_weight: Vec<&str> = (0..n).map(|_| "0.01").collect();
+    let r_placeholder: Vec<&str> = (0..n).map(|_| "1").collect();
     let urdf_names: Vec<String> = moving.iter().map(|j| j.name.clone()).collect();
     let source = urdf_path
         .file_name()
@@ -604,14 +604,54 @@ pub fn import(urdf_path: &Path, tip: Option<&str>, name: &str) -> Result<Importe
         robot.name,
         joints.join(", "),
         q_weight.join(", "),
-        r_weight.join(", "),
+        r_placeholder.join(", "),
         n <= 4,
     );
+    // Default R: a closed-loop bandwidth of about BANDWIDTH rad/s per joint at
+    // q = 0 for the position weight 100 (double-integrator LQR:
+    // ω⁴ = q / (r Mᵢᵢ²)), so light wrist links get small gains instead of
+    // a stiff loop.
+    let r = bandwidth_r(&out)?;
+    let r_text: Vec<String> = r.iter().map(|v| format!("{v:e}")).collect();
+    let placeholder = format!("    r_weight: [{}],\n", r_placeholder.join(", "));
+    let replaced = format!(
+        "    // R: closed-loop bandwidth ≈ {BANDWIDTH} rad/s per joint at q = 0, rᵢ = 100 / ({BANDWIDTH}⁴ Mᵢᵢ(0)²).\n    r_weight: [{}],\n",
+        r_text.join(", ")
+    );
+    let out = out.replacen(&placeholder, &replaced, 1);
     Ok(Imported {
         text: out,
         joints: urdf_names,
         locked,
     })
+}
+
+/// Target closed-loop bandwidth of the default weights, rad/s.
+const BANDWIDTH: f64 = 20.0;
+
+/// rᵢ = 100 / (ω⁴ Mᵢᵢ(0)²) at the parameter defaults, to two significant digits.
+fn bandwidth_r(text: &str) -> Result<Vec<f64>, TaskError> {
+    let mut models = riccati_core::models_from_file(text).map_err(|e| {
+        TaskError::Other(format!(
+            "the imported arm does not build: {}",
+            e.render("import")
+        ))
+    })?;
+    let m = models.remove(0);
+    let n = m.dof();
+    let diag: Vec<_> = (0..n).map(|i| m.mass[i][i]).collect();
+    let ev = riccati_core::expr::Evaluator::new(&m.ctx, &diag);
+    let mut env = vec![0.0; 2 * n];
+    env.extend(m.params.iter().map(|(_, v)| *v));
+    env.resize(m.ctx.symbol_count(), std::f64::consts::PI);
+    Ok(ev
+        .eval(&env)
+        .iter()
+        .map(|mii| {
+            let r = 100.0 / (BANDWIDTH.powi(4) * mii * mii);
+            format!("{r:.1e}").parse().unwrap_or(r)
+        })
+        .collect())
 }
 
 /// Rounds merged values that are zero up to rounding (|v| < 1e-15) to zero.

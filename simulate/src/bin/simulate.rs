@@ -14,7 +14,7 @@ use riccati_core::expr::{Ctx, Evaluator, Id};
 use riccati_core::parse::{parse_expr, Expr};
 use simulate::controllers::{by_name, InitialS};
 use simulate::report::{figures, metrics_json, metrics_table, register_font};
-use simulate::{paper_reference, simulate, Plant, Settings, PAPER_X0};
+use simulate::{default_reference, paper_reference, simulate, Plant, Settings, PAPER_X0};
 
 fn lower(ctx: &mut Ctx, e: &Expr) -> Result<Id, String> {
     Ok(match e {
@@ -139,17 +139,7 @@ fn real_main() -> Result<(), String> {
     let reference: Box<dyn Fn(f64) -> Vec<f64>> = match reference {
         Some(text) => reference_from(&text, ns)?,
         None if model == "cylindrical" => Box::new(paper_reference),
-        None => Box::new(move |t| {
-            (0..ns)
-                .map(|i| {
-                    if i < n {
-                        0.5 * (t + i as f64).sin()
-                    } else {
-                        0.5 * (t + (i - n) as f64).cos()
-                    }
-                })
-                .collect()
-        }),
+        None => Box::new(default_reference(n)),
     };
     let x0 = match x0 {
         Some(v) if v.len() == ns => v,
