@@ -36,7 +36,7 @@ fn main() {
         }
         let _ = writeln!(
             code,
-            "#[path = {:?}]\n#[allow(dead_code, unused)]\npub mod {name};",
+            "#[path = {:?}]\npub mod {name};",
             rs.display().to_string()
         );
         let params = std::fs::read_to_string(dir.join("params").join(format!("{name}.txt")))

@@ -507,7 +507,7 @@ pub fn import(urdf_path: &Path, tip: Option<&str>, name: &str) -> Result<Importe
             .collect();
         let ax = j.axis.xyz.0;
         let norm = (ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2]).sqrt();
-        if !(norm > 0.0) {
+        if norm.is_nan() || norm <= 0.0 {
             return Err(bad(
                 &file,
                 &text,
@@ -580,10 +580,9 @@ pub fn import(urdf_path: &Path, tip: Option<&str>, name: &str) -> Result<Importe
         .file_name()
         .map_or(file.clone(), |f| f.to_string_lossy().to_string());
     let mut out = format!(
-        "// Imported by `cargo xtask import-urdf {source}{}` (do not edit by hand; re-run\n\
+        "// Imported by `cargo xtask import-urdf {source} --tip {tip}` (do not edit by hand; re-run\n\
          // the import instead). URDF robot `{}`, chain `{root}` → `{tip}`.\n\
          // Joints q1..q{n} are the URDF joints {}.\n",
-        format!(" --tip {tip}"),
         robot.name,
         urdf_names.join(", "),
     );
