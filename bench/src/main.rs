@@ -2,11 +2,13 @@
 //! of (a) the generated Rust, (b) a dense nalgebra implementation of the same
 //! equations with statically sized matrices (M⁻¹ by Cholesky, M, C, G from
 //! the generated model functions), (c) CasADi's generated C (SX, cse) called
-//! through FFI. Harness: 0.2 s warm-up, then 31 samples of ≈ 5 ms batches,
-//! median per call; inputs pass through `black_box`.
+//! through FFI. Harness ([`time_set`]): 0.2 s warm-up of each variant, then
+//! 31 interleaved rounds of ≈ 5 ms batches; medians per call, and ratios as
+//! medians of the per-round ratios; inputs pass through `black_box`.
 //!
 //! Prints one JSON object per line: `{"model", "function", "ours_ns",
-//! "nalgebra_ns", "casadi_ns"}`; xtask turns them into the report.
+//! "nalgebra_ns", "casadi_ns", "ours_over_casadi", "ours_over_nalgebra"}`;
+//! xtask turns them into the report.
 
 // With no prepared models (a fresh clone) the benchmark code is unused.
 #![allow(unused, missing_docs)]
@@ -24,36 +26,67 @@ pub struct Report {
     lines: Vec<String>,
 }
 
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).expect("finite"));
+    v[v.len() / 2]
+}
+
 impl Report {
-    fn push(&mut self, model: &str, function: &str, ours: f64, nalgebra: Option<f64>, casadi: f64) {
-        let nal = nalgebra.map_or("null".to_string(), |v| format!("{v:.3}"));
+    /// One result line from interleaved samples: `[ours, nalgebra?, casadi]`
+    /// per round. Ratios are medians of the per-round ratios, so a change of
+    /// machine load during the run affects both sides of a ratio alike.
+    fn push(&mut self, model: &str, function: &str, rounds: &[Vec<f64>], has_nalgebra: bool) {
+        let col = |k: usize| rounds.iter().map(|r| r[k]).collect::<Vec<f64>>();
+        let last = rounds[0].len() - 1;
+        let ours = median(col(0));
+        let cas = median(col(last));
+        let r_cas = median(rounds.iter().map(|r| r[0] / r[last]).collect());
+        let (nal, r_nal) = if has_nalgebra {
+            (
+                format!("{:.3}", median(col(1))),
+                format!("{:.4}", median(rounds.iter().map(|r| r[0] / r[1]).collect())),
+            )
+        } else {
+            ("null".to_string(), "null".to_string())
+        };
         self.lines.push(format!(
-            "{{\"model\": \"{model}\", \"function\": \"{function}\", \"ours_ns\": {ours:.3}, \"nalgebra_ns\": {nal}, \"casadi_ns\": {casadi:.3}}}"
+            "{{\"model\": \"{model}\", \"function\": \"{function}\", \"ours_ns\": {ours:.3}, \"nalgebra_ns\": {nal}, \"casadi_ns\": {cas:.3}, \"ours_over_casadi\": {r_cas:.4}, \"ours_over_nalgebra\": {r_nal}}}"
         ));
     }
 }
 
-/// Median ns per call of `f`.
-pub fn time_ns(mut f: impl FnMut()) -> f64 {
-    let warm = Instant::now();
-    let mut calls = 0u64;
-    while warm.elapsed() < Duration::from_millis(200) {
-        f();
-        calls += 1;
-    }
-    let per = warm.elapsed().as_secs_f64() / calls as f64;
-    let batch = ((5e-3 / per) as u64).max(1);
-    let mut samples: Vec<f64> = (0..31)
-        .map(|_| {
-            let t = Instant::now();
-            for _ in 0..batch {
+/// Interleaved timing of variants of one computation: each is warmed up for
+/// 0.2 s, then 31 rounds each time a ≈ 5 ms batch of every variant (the
+/// order rotating from round to round). Returns ns per call, per round and variant.
+pub fn time_set(fs: &mut [&mut dyn FnMut()]) -> Vec<Vec<f64>> {
+    let batches: Vec<u64> = fs
+        .iter_mut()
+        .map(|f| {
+            let warm = Instant::now();
+            let mut calls = 0u64;
+            while warm.elapsed() < Duration::from_millis(200) {
                 f();
+                calls += 1;
             }
-            t.elapsed().as_secs_f64() * 1e9 / batch as f64
+            let per = warm.elapsed().as_secs_f64() / calls as f64;
+            ((5e-3 / per) as u64).max(1)
         })
         .collect();
-    samples.sort_by(|a, b| a.partial_cmp(b).expect("finite"));
-    samples[samples.len() / 2]
+    let k = fs.len();
+    (0..31)
+        .map(|round| {
+            let mut row = vec![0.0; k];
+            for j in 0..k {
+                let v = (round + j) % k;
+                let t = Instant::now();
+                for _ in 0..batches[v] {
+                    (fs[v])();
+                }
+                row[v] = t.elapsed().as_secs_f64() * 1e9 / batches[v] as f64;
+            }
+            row
+        })
+        .collect()
 }
 
 /// A careful user's dense implementation of eqs. 7, 21, 33 and 6.
@@ -162,9 +195,12 @@ macro_rules! bench_model {
                 let dense_inputs = |p: &g::Params, x: &[f64; S]| {
                     let q: [f64; N] = x[..N].try_into().unwrap();
                     let dq: [f64; N] = x[N..].try_into().unwrap();
-                    let m = SMatrix::<f64, N, N>::from_fn(|i, j| g::mass_matrix(p, &q)[i][j]);
-                    let c =
-                        SMatrix::<f64, N, N>::from_fn(|i, j| g::coriolis_matrix(p, &q, &dq)[i][j]);
+                    // Each generated function once (an earlier version called them inside
+                    // `from_fn`, once per entry, which inflated this baseline unevenly).
+                    let mm = g::mass_matrix(p, &q);
+                    let cc = g::coriolis_matrix(p, &q, &dq);
+                    let m = SMatrix::<f64, N, N>::from_fn(|i, j| mm[i][j]);
+                    let c = SMatrix::<f64, N, N>::from_fn(|i, j| cc[i][j]);
                     (m, c)
                 };
                 let _ = (q_arr, dq_arr);
@@ -172,10 +208,10 @@ macro_rules! bench_model {
                 let mut out = vec![0.0; S * S * S * S];
                 let params = $c::PARAMS;
                 // riccati_rhs
-                let ours = time_ns(|| {
+                let mut ours = || {
                     black_box(g::riccati_rhs(black_box(&p), black_box(&x), black_box(&s)));
-                });
-                let nal = time_ns(|| {
+                };
+                let mut nal = || {
                     let p = black_box(&p);
                     let x = black_box(&x);
                     let (m, c) = dense_inputs(p, x);
@@ -187,8 +223,8 @@ macro_rules! bench_model {
                         &p.diag_r(),
                         black_box(&s_mat),
                     ));
-                });
-                let cas = time_ns(|| {
+                };
+                let mut cas = || {
                     let args = [
                         params.as_ptr(),
                         black_box(&x).as_ptr(),
@@ -198,18 +234,19 @@ macro_rules! bench_model {
                     // writes at most RICCATI entries into `out`, which is larger.
                     unsafe { $c::riccati_rhs(args.as_ptr(), out.as_mut_ptr()) };
                     black_box(&out);
-                });
-                report.push(name, "riccati_rhs", ours, Some(nal), cas);
+                };
+                let rounds = time_set(&mut [&mut ours, &mut nal, &mut cas]);
+                report.push(name, "riccati_rhs", &rounds, true);
                 // control
-                let ours = time_ns(|| {
+                let mut ours = || {
                     black_box(g::control(
                         black_box(&p),
                         black_box(&x),
                         black_box(&x_ref),
                         black_box(&s),
                     ));
-                });
-                let nal = time_ns(|| {
+                };
+                let mut nal = || {
                     let p = black_box(&p);
                     let x = black_box(&x);
                     let q: [f64; N] = x[..N].try_into().unwrap();
@@ -224,8 +261,8 @@ macro_rules! bench_model {
                         black_box(&s_mat),
                         &e,
                     ));
-                });
-                let cas = time_ns(|| {
+                };
+                let mut cas = || {
                     let args = [
                         params.as_ptr(),
                         black_box(&x).as_ptr(),
@@ -235,13 +272,14 @@ macro_rules! bench_model {
                     // SAFETY: as above; four dense inputs, DOF outputs.
                     unsafe { $c::control(args.as_ptr(), out.as_mut_ptr()) };
                     black_box(&out);
-                });
-                report.push(name, "control", ours, Some(nal), cas);
+                };
+                let rounds = time_set(&mut [&mut ours, &mut nal, &mut cas]);
+                report.push(name, "control", &rounds, true);
                 // dynamics
-                let ours = time_ns(|| {
+                let mut ours = || {
                     black_box(g::dynamics(black_box(&p), black_box(&x), black_box(&u)));
-                });
-                let nal = time_ns(|| {
+                };
+                let mut nal = || {
                     let p = black_box(&p);
                     let x = black_box(&x);
                     let q: [f64; N] = x[..N].try_into().unwrap();
@@ -250,8 +288,8 @@ macro_rules! bench_model {
                     let dq = SVector::<f64, N>::from_column_slice(&x[N..]);
                     let uu = SVector::<f64, N>::from_column_slice(black_box(&u));
                     black_box(dense::acceleration::<N>(&m, &c, &gv, &dq, &uu));
-                });
-                let cas = time_ns(|| {
+                };
+                let mut cas = || {
                     let args = [
                         params.as_ptr(),
                         black_box(&x).as_ptr(),
@@ -260,18 +298,19 @@ macro_rules! bench_model {
                     // SAFETY: as above; three dense inputs, STATE outputs.
                     unsafe { $c::dynamics(args.as_ptr(), out.as_mut_ptr()) };
                     black_box(&out);
-                });
-                report.push(name, "dynamics", ours, Some(nal), cas);
+                };
+                let rounds = time_set(&mut [&mut ours, &mut nal, &mut cas]);
+                report.push(name, "dynamics", &rounds, true);
                 // riccati_jacobian_s (when the module has it)
                 $crate::bench_model!(@jac $jac, {
-                let ours = time_ns(|| {
+                let mut ours = || {
                     black_box(g::riccati_jacobian_s(
                         black_box(&p),
                         black_box(&x),
                         black_box(&s),
                     ));
-                });
-                let cas = time_ns(|| {
+                };
+                let mut cas = || {
                     let args = [
                         params.as_ptr(),
                         black_box(&x).as_ptr(),
@@ -280,8 +319,9 @@ macro_rules! bench_model {
                     // SAFETY: as above; at most RICCATI² outputs.
                     unsafe { $c::riccati_jacobian_s(args.as_ptr(), out.as_mut_ptr()) };
                     black_box(&out);
-                });
-                report.push(name, "riccati_jacobian_s", ours, None, cas);
+                };
+                let rounds = time_set(&mut [&mut ours, &mut cas]);
+                report.push(name, "riccati_jacobian_s", &rounds, false);
                 });
                 let _ = &mut out;
             }

@@ -85,10 +85,11 @@ pub fn state_matrices(
     let t3 = q2.sin();
     let t4 = -dq2 * p.m2 * p.l1 * p.l2 * t3 - dq1 * p.m2 * p.l1 * p.l2 * t3;
     let t5 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t1;
-    let t6 = -t2 / t5;
-    let t7 = 1.0 / (t0 - t2 * t2 / t5);
-    let t8 = 1.0 / t5 + t6 * t6 * t7;
-    let t9 = t6 * t7;
+    let t6 = 1.0 / t5;
+    let t7 = 1.0 / (t0 - t2 * t2 * t5 * t6 * t6);
+    let t8 = -t2 * t6;
+    let t9 = t6 + t7 * t8 * t8;
+    let t10 = t7 * t8;
     (
         [
             [0.0, 0.0, 1.0, 0.0],
@@ -96,17 +97,17 @@ pub fn state_matrices(
             [
                 0.0,
                 0.0,
-                dq2 * p.m2 * p.l1 * p.l2 * t3 * t8 - dq1 * p.m2 * p.l1 * p.l2 * t3 * t9,
-                -t4 * t8,
+                dq2 * p.m2 * p.l1 * p.l2 * t3 * t9 - dq1 * p.m2 * p.l1 * p.l2 * t3 * t10,
+                -t4 * t9,
             ],
             [
                 0.0,
                 0.0,
-                dq2 * p.m2 * p.l1 * p.l2 * t3 * t9 - dq1 * p.m2 * p.l1 * p.l2 * t3 * t7,
-                -t4 * t9,
+                dq2 * p.m2 * p.l1 * p.l2 * t3 * t10 - dq1 * p.m2 * p.l1 * p.l2 * t3 * t7,
+                -t4 * t10,
             ],
         ],
-        [[0.0, 0.0], [0.0, 0.0], [t8, t9], [t9, t7]],
+        [[0.0, 0.0], [0.0, 0.0], [t9, t10], [t10, t7]],
     )
 }
 /// The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7.
@@ -122,14 +123,15 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t4 = q2.sin();
     let t5 = p.m2 * p.l2 * p.g * (q1 + q2).cos();
     let t6 = p.l1 * p.l1 * t0 + t1 + 2.0 * t2;
-    let t7 = -t3 / t6;
-    let t8 = 1.0 / (t1 - t3 * t3 / t6);
-    let t9 = t7 * t8;
-    let t10 = u[0] - p.l1 * p.g * t0 * q1.cos() - t5
+    let t7 = 1.0 / t6;
+    let t8 = 1.0 / (t1 - t3 * t3 * t6 * t7 * t7);
+    let t9 = -t3 * t7;
+    let t10 = t8 * t9;
+    let t11 = u[0] - p.l1 * p.g * t0 * q1.cos() - t5
         + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t4
         - dq2 * (-dq2 * p.m2 * p.l1 * p.l2 * t4 - dq1 * p.m2 * p.l1 * p.l2 * t4);
-    let t11 = u[1] - t5 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t4;
-    [dq1, dq2, (1.0 / t6 + t7 * t7 * t8) * t10 + t9 * t11, t9 * t10 + t8 * t11]
+    let t12 = u[1] - t5 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t4;
+    [dq1, dq2, (t7 + t8 * t9 * t9) * t11 + t10 * t12, t10 * t11 + t8 * t12]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
 ///
@@ -154,38 +156,41 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t3 = q2.sin();
     let t4 = -dq2 * p.m2 * p.l1 * p.l2 * t3 - dq1 * p.m2 * p.l1 * p.l2 * t3;
     let t5 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t1;
-    let t6 = -t2 / t5;
-    let t7 = 1.0 / (t0 - t2 * t2 / t5);
-    let t8 = 1.0 / t5 + t6 * t6 * t7;
-    let t9 = t6 * t7;
-    let t10 = dq2 * p.m2 * p.l1 * p.l2 * t3 * t8 - dq1 * p.m2 * p.l1 * p.l2 * t3 * t9;
-    let t11 = -t4 * t8;
-    let t12 = dq2 * p.m2 * p.l1 * p.l2 * t3 * t9 - dq1 * p.m2 * p.l1 * p.l2 * t3 * t7;
-    let t13 = -t4 * t9;
-    let t14 = t8 * t8 / p.r_weight[0] + t9 * t9 / p.r_weight[1];
-    let t15 = t8 * t9 / p.r_weight[0] + t7 * t9 / p.r_weight[1];
-    let t16 = t9 * t9 / p.r_weight[0] + t7 * t7 / p.r_weight[1];
-    let t17 = s23 * t14 + s24 * t15;
-    let t18 = s23 * t15 + s24 * t16;
-    let t19 = s34 * t15;
-    let t20 = s33 * t14 + t19;
-    let t21 = s33 * t15 + s34 * t16;
-    let t22 = s34 * t14 + s44 * t15;
-    let t23 = t19 + s44 * t16;
+    let t6 = 1.0 / t5;
+    let t7 = 1.0 / (t0 - t2 * t2 * t5 * t6 * t6);
+    let t8 = -t2 * t6;
+    let t9 = t6 + t7 * t8 * t8;
+    let t10 = t7 * t8;
+    let t11 = 1.0 / p.r_weight[0];
+    let t12 = 1.0 / p.r_weight[1];
+    let t13 = dq2 * p.m2 * p.l1 * p.l2 * t3 * t9 - dq1 * p.m2 * p.l1 * p.l2 * t3 * t10;
+    let t14 = -t4 * t9;
+    let t15 = dq2 * p.m2 * p.l1 * p.l2 * t3 * t10 - dq1 * p.m2 * p.l1 * p.l2 * t3 * t7;
+    let t16 = -t4 * t10;
+    let t17 = t9 * t9 * t11 + t10 * t10 * t12;
+    let t18 = t9 * t10 * t11 + t7 * t10 * t12;
+    let t19 = t10 * t10 * t11 + t7 * t7 * t12;
+    let t20 = s23 * t17 + s24 * t18;
+    let t21 = s23 * t18 + s24 * t19;
+    let t22 = s34 * t18;
+    let t23 = s33 * t17 + t22;
+    let t24 = s33 * t18 + s34 * t19;
+    let t25 = s34 * t17 + s44 * t18;
+    let t26 = t22 + s44 * t19;
     [
-        s13 * (s13 * t14 + s14 * t15) - p.q_weight[0] + s14 * (s13 * t15 + s14 * t16),
-        s13 * t17 + s14 * t18,
-        s13 * t20 - s11 - s13 * t10 - s14 * t12 + s14 * t21,
-        s13 * t22 - s12 - s13 * t11 - s14 * t13 + s14 * t23,
-        s23 * t17 - p.q_weight[1] + s24 * t18,
-        s23 * t20 - s12 - s23 * t10 - s24 * t12 + s24 * t21,
-        s23 * t22 - s22 - s23 * t11 - s24 * t13 + s24 * t23,
-        s33 * t20 - 2.0 * s13 - p.q_weight[2] - 2.0 * s33 * t10 - 2.0 * s34 * t12
-            + s34 * t21,
-        s33 * t22 - s14 - s23 - s33 * t11 - s34 * t13 - s34 * t10 - s44 * t12
-            + s34 * t23,
-        s34 * t22 - 2.0 * s24 - p.q_weight[3] - 2.0 * s34 * t11 - 2.0 * s44 * t13
-            + s44 * t23,
+        s13 * (s13 * t17 + s14 * t18) - p.q_weight[0] + s14 * (s13 * t18 + s14 * t19),
+        s13 * t20 + s14 * t21,
+        s13 * t23 - s11 - s13 * t13 - s14 * t15 + s14 * t24,
+        s13 * t25 - s12 - s13 * t14 - s14 * t16 + s14 * t26,
+        s23 * t20 - p.q_weight[1] + s24 * t21,
+        s23 * t23 - s12 - s23 * t13 - s24 * t15 + s24 * t24,
+        s23 * t25 - s22 - s23 * t14 - s24 * t16 + s24 * t26,
+        s33 * t23 - 2.0 * s13 - p.q_weight[2] - 2.0 * s33 * t13 - 2.0 * s34 * t15
+            + s34 * t24,
+        s33 * t25 - s14 - s23 - s33 * t14 - s34 * t16 - s34 * t13 - s44 * t15
+            + s34 * t26,
+        s34 * t25 - 2.0 * s24 - p.q_weight[3] - 2.0 * s34 * t14 - 2.0 * s44 * t16
+            + s44 * t26,
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -212,19 +217,20 @@ pub fn control(
     let t3 = t1 + t2;
     let t4 = p.m2 * p.l2 * p.g * (q1 + q2).cos();
     let t5 = p.l1 * p.l1 * t0 + t1 + 2.0 * t2;
-    let t6 = -t3 / t5;
-    let t7 = 1.0 / (t1 - t3 * t3 / t5);
-    let t8 = t6 * t7;
-    let t9 = q1 - x_ref[0];
-    let t10 = q2 - x_ref[1];
-    let t11 = dq1 - x_ref[2];
-    let t12 = dq2 - x_ref[3];
-    let t13 = s13 * t9 + s23 * t10 + s33 * t11 + s34 * t12;
-    let t14 = s14 * t9 + s24 * t10 + s34 * t11 + s44 * t12;
+    let t6 = 1.0 / t5;
+    let t7 = 1.0 / (t1 - t3 * t3 * t5 * t6 * t6);
+    let t8 = -t3 * t6;
+    let t9 = t7 * t8;
+    let t10 = q1 - x_ref[0];
+    let t11 = q2 - x_ref[1];
+    let t12 = dq1 - x_ref[2];
+    let t13 = dq2 - x_ref[3];
+    let t14 = s13 * t10 + s23 * t11 + s33 * t12 + s34 * t13;
+    let t15 = s14 * t10 + s24 * t11 + s34 * t12 + s44 * t13;
     [
         p.l1 * p.g * t0 * q1.cos() + t4
-            - ((1.0 / t5 + t6 * t6 * t7) * t13 + t8 * t14) / p.r_weight[0],
-        t4 - (t8 * t13 + t7 * t14) / p.r_weight[1],
+            - (1.0 / p.r_weight[0]) * ((t6 + t7 * t8 * t8) * t14 + t9 * t15),
+        t4 - (1.0 / p.r_weight[1]) * (t9 * t14 + t7 * t15),
     ]
 }
 /// ∂Ṡ/∂s of `riccati_rhs`, row k = packed Ṡ entry, column l = packed S entry.
@@ -253,70 +259,73 @@ pub fn riccati_jacobian_s(
     let t3 = q2.sin();
     let t4 = -dq2 * p.m2 * p.l1 * p.l2 * t3 - dq1 * p.m2 * p.l1 * p.l2 * t3;
     let t5 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t1;
-    let t6 = -t2 / t5;
-    let t7 = 1.0 / (t0 - t2 * t2 / t5);
-    let t8 = 1.0 / t5 + t6 * t6 * t7;
-    let t9 = t6 * t7;
-    let t10 = dq2 * p.m2 * p.l1 * p.l2 * t3 * t8 - dq1 * p.m2 * p.l1 * p.l2 * t3 * t9;
-    let t11 = -t4 * t8;
-    let t12 = dq2 * p.m2 * p.l1 * p.l2 * t3 * t9 - dq1 * p.m2 * p.l1 * p.l2 * t3 * t7;
-    let t13 = -t4 * t9;
-    let t14 = t8 * t8 / p.r_weight[0] + t9 * t9 / p.r_weight[1];
-    let t15 = t8 * t9 / p.r_weight[0] + t7 * t9 / p.r_weight[1];
-    let t16 = t9 * t9 / p.r_weight[0] + t7 * t7 / p.r_weight[1];
-    let t17 = s13 * t14;
-    let t18 = s14 * t15;
-    let t19 = t17 + t18;
-    let t20 = s13 * t15;
-    let t21 = s14 * t16;
+    let t6 = 1.0 / t5;
+    let t7 = 1.0 / (t0 - t2 * t2 * t5 * t6 * t6);
+    let t8 = -t2 * t6;
+    let t9 = t6 + t7 * t8 * t8;
+    let t10 = t7 * t8;
+    let t11 = 1.0 / p.r_weight[0];
+    let t12 = 1.0 / p.r_weight[1];
+    let t13 = dq2 * p.m2 * p.l1 * p.l2 * t3 * t9 - dq1 * p.m2 * p.l1 * p.l2 * t3 * t10;
+    let t14 = -t4 * t9;
+    let t15 = dq2 * p.m2 * p.l1 * p.l2 * t3 * t10 - dq1 * p.m2 * p.l1 * p.l2 * t3 * t7;
+    let t16 = -t4 * t10;
+    let t17 = t9 * t9 * t11 + t10 * t10 * t12;
+    let t18 = t9 * t10 * t11 + t7 * t10 * t12;
+    let t19 = t10 * t10 * t11 + t7 * t7 * t12;
+    let t20 = s13 * t17;
+    let t21 = s14 * t18;
     let t22 = t20 + t21;
-    let t23 = s23 * t14;
-    let t24 = s24 * t15;
+    let t23 = s13 * t18;
+    let t24 = s14 * t19;
     let t25 = t23 + t24;
-    let t26 = s23 * t15;
-    let t27 = s24 * t16;
+    let t26 = s23 * t17;
+    let t27 = s24 * t18;
     let t28 = t26 + t27;
-    let t29 = s33 * t14;
-    let t30 = s34 * t15;
-    let t31 = s33 * t15;
-    let t32 = s34 * t16;
-    let t33 = s34 * t14;
-    let t34 = s44 * t15;
-    let t35 = s44 * t16;
-    let t36 = t29 - t10 + t30;
-    let t37 = t31 - t12 + t32;
-    let t38 = t33 - t11 + t34;
-    let t39 = t30 - t13 + t35;
+    let t29 = s23 * t18;
+    let t30 = s24 * t19;
+    let t31 = t29 + t30;
+    let t32 = s33 * t17;
+    let t33 = s34 * t18;
+    let t34 = s33 * t18;
+    let t35 = s34 * t19;
+    let t36 = s34 * t17;
+    let t37 = s44 * t18;
+    let t38 = s44 * t19;
+    let t39 = t32 - t13 + t33;
+    let t40 = t34 - t15 + t35;
+    let t41 = t36 - t14 + t37;
+    let t42 = t33 - t16 + t38;
     [
         [
             0.0,
             0.0,
-            2.0 * t17 + 2.0 * t18,
             2.0 * t20 + 2.0 * t21,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-        ],
-        [0.0, 0.0, t25, t28, 0.0, t19, t22, 0.0, 0.0, 0.0],
-        [-1.0, 0.0, t36, t37, 0.0, 0.0, 0.0, t19, t22, 0.0],
-        [0.0, -1.0, t38, t39, 0.0, 0.0, 0.0, 0.0, t19, t22],
-        [
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
             2.0 * t23 + 2.0 * t24,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ],
+        [0.0, 0.0, t28, t31, 0.0, t22, t25, 0.0, 0.0, 0.0],
+        [-1.0, 0.0, t39, t40, 0.0, 0.0, 0.0, t22, t25, 0.0],
+        [0.0, -1.0, t41, t42, 0.0, 0.0, 0.0, 0.0, t22, t25],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
             2.0 * t26 + 2.0 * t27,
+            2.0 * t29 + 2.0 * t30,
             0.0,
             0.0,
             0.0,
         ],
-        [0.0, -1.0, 0.0, 0.0, 0.0, t36, t37, t25, t28, 0.0],
-        [0.0, 0.0, 0.0, 0.0, -1.0, t38, t39, 0.0, t25, t28],
+        [0.0, -1.0, 0.0, 0.0, 0.0, t39, t40, t28, t31, 0.0],
+        [0.0, 0.0, 0.0, 0.0, -1.0, t41, t42, 0.0, t28, t31],
         [
             0.0,
             0.0,
@@ -325,8 +334,8 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             0.0,
-            2.0 * t29 - 2.0 * t10 + 2.0 * t30,
-            2.0 * t31 - 2.0 * t12 + 2.0 * t32,
+            2.0 * t32 - 2.0 * t13 + 2.0 * t33,
+            2.0 * t34 - 2.0 * t15 + 2.0 * t35,
             0.0,
         ],
         [
@@ -337,9 +346,9 @@ pub fn riccati_jacobian_s(
             0.0,
             -1.0,
             0.0,
-            t38,
-            t29 - t10 - t13 + 2.0 * t30 + t35,
-            t37,
+            t41,
+            t32 - t13 - t16 + 2.0 * t33 + t38,
+            t40,
         ],
         [
             0.0,
@@ -350,8 +359,8 @@ pub fn riccati_jacobian_s(
             0.0,
             -2.0,
             0.0,
-            2.0 * t33 - 2.0 * t11 + 2.0 * t34,
-            2.0 * t30 - 2.0 * t13 + 2.0 * t35,
+            2.0 * t36 - 2.0 * t14 + 2.0 * t37,
+            2.0 * t33 - 2.0 * t16 + 2.0 * t38,
         ],
     ]
 }
@@ -378,78 +387,81 @@ pub fn riccati_jacobian_x(
     let t4 = q2.sin();
     let t5 = -dq2 * p.m2 * p.l1 * p.l2 * t4 - dq1 * p.m2 * p.l1 * p.l2 * t4;
     let t6 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t2;
-    let t7 = t0 - t3 * t3 / t6;
-    let t8 = -t3 / t6;
-    let t9 = 1.0 / t7;
-    let t10 = 1.0 / t6 + t8 * t8 * t9;
-    let t11 = t8 * t9;
-    let t12 = -2.0 * p.m2 * p.l1 * p.l2 * t4;
-    let t13 = p.m2 * p.l1 * p.l2 * t4 / t6 + t3 * t12 / (t6 * t6);
-    let t14 = -(2.0 * p.m2 * p.l1 * p.l2 * t3 * t4 / t6 + t3 * t3 * t12 / (t6 * t6))
-        / (t7 * t7);
-    let t15 = -t12 / (t6 * t6) + 2.0 * t8 * t9 * t13 + t8 * t8 * t14;
-    let t16 = t9 * t13 + t8 * t14;
-    let t17 = 2.0 * t10 * t15 / p.r_weight[0] + 2.0 * t11 * t16 / p.r_weight[1];
-    let t18 = t11 * t15 / p.r_weight[0] + t10 * t16 / p.r_weight[0]
-        + t11 * t14 / p.r_weight[1] + t9 * t16 / p.r_weight[1];
-    let t19 = 2.0 * t11 * t16 / p.r_weight[0] + 2.0 * t9 * t14 / p.r_weight[1];
-    let t20 = s23 * t17 + s24 * t18;
-    let t21 = s23 * t18 + s24 * t19;
-    let t22 = dq2 * p.m2 * p.l1 * p.l2 * t1 * t10 + dq2 * p.m2 * p.l1 * p.l2 * t4 * t15
-        - dq1 * p.m2 * p.l1 * p.l2 * t1 * t11 - dq1 * p.m2 * p.l1 * p.l2 * t4 * t16;
-    let t23 = dq2 * p.m2 * p.l1 * p.l2 * t1 * t11 + dq2 * p.m2 * p.l1 * p.l2 * t4 * t16
-        - dq1 * p.m2 * p.l1 * p.l2 * t1 * t9 - dq1 * p.m2 * p.l1 * p.l2 * t4 * t14;
-    let t24 = s34 * t18;
-    let t25 = s33 * t17 + t24;
-    let t26 = s33 * t18 + s34 * t19;
-    let t27 = p.m2 * p.l1 * p.l2 * t4 * t11;
-    let t28 = -t27;
-    let t29 = -p.m2 * p.l1 * p.l2 * t4 * t9;
-    let t30 = p.m2 * p.l1 * p.l2 * t4 * t10;
-    let t31 = t27;
-    let t32 = -s13 * t30 - s14 * t31;
-    let t33 = -dq2 * p.m2 * p.l1 * p.l2 * t1 - dq1 * p.m2 * p.l1 * p.l2 * t1;
-    let t34 = -t10 * t33 - t5 * t15;
-    let t35 = -t11 * t33 - t5 * t16;
-    let t36 = s34 * t17 + s44 * t18;
-    let t37 = t24 + s44 * t19;
-    let t38 = -s23 * t30 - s24 * t31;
-    let t39 = s33 * t30;
-    let t40 = s34 * t31;
-    let t41 = s34 * t30;
-    let t42 = s44 * t31;
-    let t43 = -2.0 * t41 - 2.0 * t42;
+    let t7 = 1.0 / t6;
+    let t8 = t0 - t3 * t3 * t6 * t7 * t7;
+    let t9 = 1.0 / t8;
+    let t10 = -t3 * t7;
+    let t11 = t7 + t9 * t10 * t10;
+    let t12 = t9 * t10;
+    let t13 = 1.0 / p.r_weight[0];
+    let t14 = 1.0 / p.r_weight[1];
+    let t15 = -2.0 * p.m2 * p.l1 * p.l2 * t4;
+    let t16 = -t15 / (t6 * t6);
+    let t17 = -(2.0 * p.m2 * p.l1 * p.l2 * t3 * t4 * t6 * t7 * t7
+        - t3 * t3 * t7 * t7 * t15 - 2.0 * t3 * t3 * t6 * t7 * t16) / (t8 * t8);
+    let t18 = p.m2 * p.l1 * p.l2 * t4 * t7 - t3 * t16;
+    let t19 = t16 + t10 * t10 * t17 + 2.0 * t9 * t10 * t18;
+    let t20 = t10 * t17 + t9 * t18;
+    let t21 = 2.0 * t11 * t13 * t19 + 2.0 * t12 * t14 * t20;
+    let t22 = t12 * t13 * t19 + t11 * t13 * t20 + t12 * t14 * t17 + t9 * t14 * t20;
+    let t23 = 2.0 * t12 * t13 * t20 + 2.0 * t9 * t14 * t17;
+    let t24 = s23 * t21 + s24 * t22;
+    let t25 = s23 * t22 + s24 * t23;
+    let t26 = dq2 * p.m2 * p.l1 * p.l2 * t1 * t11 + dq2 * p.m2 * p.l1 * p.l2 * t4 * t19
+        - dq1 * p.m2 * p.l1 * p.l2 * t1 * t12 - dq1 * p.m2 * p.l1 * p.l2 * t4 * t20;
+    let t27 = dq2 * p.m2 * p.l1 * p.l2 * t1 * t12 + dq2 * p.m2 * p.l1 * p.l2 * t4 * t20
+        - dq1 * p.m2 * p.l1 * p.l2 * t1 * t9 - dq1 * p.m2 * p.l1 * p.l2 * t4 * t17;
+    let t28 = s34 * t22;
+    let t29 = s33 * t21 + t28;
+    let t30 = s33 * t22 + s34 * t23;
+    let t31 = p.m2 * p.l1 * p.l2 * t4 * t12;
+    let t32 = -t31;
+    let t33 = -p.m2 * p.l1 * p.l2 * t4 * t9;
+    let t34 = p.m2 * p.l1 * p.l2 * t4 * t11;
+    let t35 = t31;
+    let t36 = -s13 * t34 - s14 * t35;
+    let t37 = -dq2 * p.m2 * p.l1 * p.l2 * t1 - dq1 * p.m2 * p.l1 * p.l2 * t1;
+    let t38 = -t11 * t37 - t5 * t19;
+    let t39 = -t12 * t37 - t5 * t20;
+    let t40 = s34 * t21 + s44 * t22;
+    let t41 = t28 + s44 * t23;
+    let t42 = -s23 * t34 - s24 * t35;
+    let t43 = s33 * t34;
+    let t44 = s34 * t35;
+    let t45 = s34 * t34;
+    let t46 = s44 * t35;
+    let t47 = -2.0 * t45 - 2.0 * t46;
     [
-        [0.0, s13 * (s13 * t17 + s14 * t18) + s14 * (s13 * t18 + s14 * t19), 0.0, 0.0],
-        [0.0, s13 * t20 + s14 * t21, 0.0, 0.0],
+        [0.0, s13 * (s13 * t21 + s14 * t22) + s14 * (s13 * t22 + s14 * t23), 0.0, 0.0],
+        [0.0, s13 * t24 + s14 * t25, 0.0, 0.0],
         [
             0.0,
-            s13 * t25 - s13 * t22 - s14 * t23 + s14 * t26,
-            -s13 * t28 - s14 * t29,
-            t32,
+            s13 * t29 - s13 * t26 - s14 * t27 + s14 * t30,
+            -s13 * t32 - s14 * t33,
+            t36,
         ],
-        [0.0, s13 * t36 - s13 * t34 - s14 * t35 + s14 * t37, t32, t32],
-        [0.0, s23 * t20 + s24 * t21, 0.0, 0.0],
+        [0.0, s13 * t40 - s13 * t38 - s14 * t39 + s14 * t41, t36, t36],
+        [0.0, s23 * t24 + s24 * t25, 0.0, 0.0],
         [
             0.0,
-            s23 * t25 - s23 * t22 - s24 * t23 + s24 * t26,
-            -s23 * t28 - s24 * t29,
-            t38,
+            s23 * t29 - s23 * t26 - s24 * t27 + s24 * t30,
+            -s23 * t32 - s24 * t33,
+            t42,
         ],
-        [0.0, s23 * t36 - s23 * t34 - s24 * t35 + s24 * t37, t38, t38],
+        [0.0, s23 * t40 - s23 * t38 - s24 * t39 + s24 * t41, t42, t42],
         [
             0.0,
-            s33 * t25 - 2.0 * s33 * t22 - 2.0 * s34 * t23 + s34 * t26,
-            -2.0 * s33 * t28 - 2.0 * s34 * t29,
-            -2.0 * t39 - 2.0 * t40,
+            s33 * t29 - 2.0 * s33 * t26 - 2.0 * s34 * t27 + s34 * t30,
+            -2.0 * s33 * t32 - 2.0 * s34 * t33,
+            -2.0 * t43 - 2.0 * t44,
         ],
         [
             0.0,
-            s33 * t36 - s33 * t34 - s34 * t35 - s34 * t22 - s44 * t23 + s34 * t37,
-            -t39 - t40 - s34 * t28 - s44 * t29,
-            -t39 - t40 - t41 - t42,
+            s33 * t40 - s33 * t38 - s34 * t39 - s34 * t26 - s44 * t27 + s34 * t41,
+            -t43 - t44 - s34 * t32 - s44 * t33,
+            -t43 - t44 - t45 - t46,
         ],
-        [0.0, s34 * t36 - 2.0 * s34 * t34 - 2.0 * s44 * t35 + s44 * t37, t43, t43],
+        [0.0, s34 * t40 - 2.0 * s34 * t38 - 2.0 * s44 * t39 + s44 * t41, t47, t47],
     ]
 }
 /// (∂ẋ/∂x, ∂ẋ/∂u) of `dynamics` (eq. 6).
@@ -476,44 +488,46 @@ pub fn dynamics_jacobian(
     let t11 = dq1 * p.m2 * p.l1 * p.l2 * t9;
     let t12 = p.m2 * p.l2 * p.g * t5.cos();
     let t13 = p.l1 * p.l1 * t0 + t1 + 2.0 * t3;
-    let t14 = t1 - t4 * t4 / t13;
-    let t15 = -t4 / t13;
-    let t16 = 1.0 / t14;
-    let t17 = 1.0 / t13 + t15 * t15 * t16;
-    let t18 = t15 * t16;
-    let t19 = u[0] - p.l1 * p.g * t0 * q1.cos() - t12
+    let t14 = 1.0 / t13;
+    let t15 = t1 - t4 * t4 * t13 * t14 * t14;
+    let t16 = 1.0 / t15;
+    let t17 = -t4 * t14;
+    let t18 = t14 + t16 * t17 * t17;
+    let t19 = t16 * t17;
+    let t20 = u[0] - p.l1 * p.g * t0 * q1.cos() - t12
         + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t9 - dq2 * (-t10 - t11);
-    let t20 = u[1] - t12 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t9;
-    let t21 = -2.0 * p.m2 * p.l1 * p.l2 * t9;
-    let t22 = p.m2 * p.l1 * p.l2 * t9 / t13 + t4 * t21 / (t13 * t13);
-    let t23 = -(2.0 * p.m2 * p.l1 * p.l2 * t4 * t9 / t13 + t4 * t4 * t21 / (t13 * t13))
-        / (t14 * t14);
-    let t24 = t16 * t22 + t15 * t23;
-    let t25 = t7 + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t2
+    let t21 = u[1] - t12 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t9;
+    let t22 = -2.0 * p.m2 * p.l1 * p.l2 * t9;
+    let t23 = -t22 / (t13 * t13);
+    let t24 = -(2.0 * p.m2 * p.l1 * p.l2 * t4 * t9 * t13 * t14 * t14
+        - t4 * t4 * t14 * t14 * t22 - 2.0 * t4 * t4 * t13 * t14 * t23) / (t15 * t15);
+    let t25 = p.m2 * p.l1 * p.l2 * t9 * t14 - t4 * t23;
+    let t26 = t17 * t24 + t16 * t25;
+    let t27 = t7 + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t2
         - dq2 * (-dq2 * p.m2 * p.l1 * p.l2 * t2 - dq1 * p.m2 * p.l1 * p.l2 * t2);
-    let t26 = t7 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t2;
-    let t27 = 2.0 * t10 + 2.0 * t11;
+    let t28 = t7 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t2;
+    let t29 = 2.0 * t10 + 2.0 * t11;
     (
         [
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
             [
-                t8 * t17 + p.m2 * p.l2 * p.g * t6 * t18,
-                t19 * (-t21 / (t13 * t13) + 2.0 * t15 * t16 * t22 + t15 * t15 * t23)
-                    + t17 * t25 + t20 * t24 + t18 * t26,
-                2.0 * dq2 * p.m2 * p.l1 * p.l2 * t9 * t17
-                    - 2.0 * dq1 * p.m2 * p.l1 * p.l2 * t9 * t18,
-                t17 * t27,
+                t8 * t18 + p.m2 * p.l2 * p.g * t6 * t19,
+                t20 * (t23 + t17 * t17 * t24 + 2.0 * t16 * t17 * t25) + t18 * t27
+                    + t21 * t26 + t19 * t28,
+                2.0 * dq2 * p.m2 * p.l1 * p.l2 * t9 * t18
+                    - 2.0 * dq1 * p.m2 * p.l1 * p.l2 * t9 * t19,
+                t18 * t29,
             ],
             [
-                t8 * t18 + p.m2 * p.l2 * p.g * t6 * t16,
-                t19 * t24 + t18 * t25 + t20 * t23 + t16 * t26,
-                2.0 * dq2 * p.m2 * p.l1 * p.l2 * t9 * t18
+                t8 * t19 + p.m2 * p.l2 * p.g * t6 * t16,
+                t20 * t26 + t19 * t27 + t21 * t24 + t16 * t28,
+                2.0 * dq2 * p.m2 * p.l1 * p.l2 * t9 * t19
                     - 2.0 * dq1 * p.m2 * p.l1 * p.l2 * t9 * t16,
-                t18 * t27,
+                t19 * t29,
             ],
         ],
-        [[0.0, 0.0], [0.0, 0.0], [t17, t18], [t18, t16]],
+        [[0.0, 0.0], [0.0, 0.0], [t18, t19], [t19, t16]],
     )
 }
 /// ∂u/∂x of `control` (eq. 33), with x_ref and S held fixed.
@@ -541,37 +555,42 @@ pub fn control_jacobian(
     let t4 = p.m2 * p.l2 * p.g * (q1 + q2).sin();
     let t5 = q2.sin();
     let t6 = p.l1 * p.l1 * t0 + t1 + 2.0 * t2;
-    let t7 = t1 - t3 * t3 / t6;
-    let t8 = -t3 / t6;
-    let t9 = 1.0 / t7;
-    let t10 = 1.0 / t6 + t8 * t8 * t9;
-    let t11 = t8 * t9;
-    let t12 = q1 - x_ref[0];
-    let t13 = q2 - x_ref[1];
-    let t14 = dq1 - x_ref[2];
-    let t15 = dq2 - x_ref[3];
-    let t16 = s13 * t12 + s23 * t13 + s33 * t14 + s34 * t15;
-    let t17 = s14 * t12 + s24 * t13 + s34 * t14 + s44 * t15;
-    let t18 = -2.0 * p.m2 * p.l1 * p.l2 * t5;
-    let t19 = p.m2 * p.l1 * p.l2 * t5 / t6 + t3 * t18 / (t6 * t6);
-    let t20 = -(2.0 * p.m2 * p.l1 * p.l2 * t3 * t5 / t6 + t3 * t3 * t18 / (t6 * t6))
-        / (t7 * t7);
-    let t21 = t9 * t19 + t8 * t20;
-    let t22 = s34 * t11;
+    let t7 = 1.0 / t6;
+    let t8 = t1 - t3 * t3 * t6 * t7 * t7;
+    let t9 = 1.0 / t8;
+    let t10 = -t3 * t7;
+    let t11 = t7 + t9 * t10 * t10;
+    let t12 = t9 * t10;
+    let t13 = 1.0 / p.r_weight[0];
+    let t14 = 1.0 / p.r_weight[1];
+    let t15 = q1 - x_ref[0];
+    let t16 = q2 - x_ref[1];
+    let t17 = dq1 - x_ref[2];
+    let t18 = dq2 - x_ref[3];
+    let t19 = s13 * t15 + s23 * t16 + s33 * t17 + s34 * t18;
+    let t20 = s14 * t15 + s24 * t16 + s34 * t17 + s44 * t18;
+    let t21 = -2.0 * p.m2 * p.l1 * p.l2 * t5;
+    let t22 = -t21 / (t6 * t6);
+    let t23 = -(2.0 * p.m2 * p.l1 * p.l2 * t3 * t5 * t6 * t7 * t7
+        - t3 * t3 * t7 * t7 * t21 - 2.0 * t3 * t3 * t6 * t7 * t22) / (t8 * t8);
+    let t24 = p.m2 * p.l1 * p.l2 * t5 * t7 - t3 * t22;
+    let t25 = t10 * t23 + t9 * t24;
+    let t26 = s34 * t12;
     [
         [
-            -p.l1 * p.g * t0 * q1.sin() - t4 - (s13 * t10 + s14 * t11) / p.r_weight[0],
+            -p.l1 * p.g * t0 * q1.sin() - t4 - t13 * (s13 * t11 + s14 * t12),
             -t4
-                - (t16 * (-t18 / (t6 * t6) + 2.0 * t8 * t9 * t19 + t8 * t8 * t20)
-                    + s23 * t10 + t17 * t21 + s24 * t11) / p.r_weight[0],
-            -(s33 * t10 + t22) / p.r_weight[0],
-            -(s34 * t10 + s44 * t11) / p.r_weight[0],
+                - t13
+                    * (t19 * (t22 + t10 * t10 * t23 + 2.0 * t9 * t10 * t24) + s23 * t11
+                        + t20 * t25 + s24 * t12),
+            -t13 * (s33 * t11 + t26),
+            -t13 * (s34 * t11 + s44 * t12),
         ],
         [
-            -t4 - (s13 * t11 + s14 * t9) / p.r_weight[1],
-            -t4 - (t16 * t21 + s23 * t11 + t17 * t20 + s24 * t9) / p.r_weight[1],
-            -(s33 * t11 + s34 * t9) / p.r_weight[1],
-            -(t22 + s44 * t9) / p.r_weight[1],
+            -t4 - t14 * (s13 * t12 + s14 * t9),
+            -t4 - t14 * (t19 * t25 + s23 * t12 + t20 * t23 + s24 * t9),
+            -t14 * (s33 * t12 + s34 * t9),
+            -t14 * (t26 + s44 * t9),
         ],
     ]
 }

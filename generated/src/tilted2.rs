@@ -293,20 +293,21 @@ pub fn state_matrices(
     let t20 = -0.5 * t14 - t15 - t16 - t17;
     let t21 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t8 * t8 + t9 * t9 + t10 * t10)
         + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5;
-    let t22 = -t11 / t21;
+    let t22 = 1.0 / t21;
     let t23 = 1.0
         / (p.a2y * p.a2y * p.m2 * p.c2z * p.c2z + p.a2y * p.a2y * p.i2yy
-            + p.a2z * p.a2z * p.i2zz - t11 * t11 / t21);
-    let t24 = 1.0 / t21 + t22 * t22 * t23;
-    let t25 = t22 * t23;
+            + p.a2z * p.a2z * p.i2zz - t11 * t11 * t21 * t22 * t22);
+    let t24 = -t11 * t22;
+    let t25 = t22 + t23 * t24 * t24;
+    let t26 = t23 * t24;
     (
         [
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
-            [0.0, 0.0, -dq2 * t18 * t24 - dq1 * t20 * t25, -t19 * t24],
-            [0.0, 0.0, -dq2 * t18 * t25 - dq1 * t20 * t23, -t19 * t25],
+            [0.0, 0.0, -dq2 * t18 * t25 - dq1 * t20 * t26, -t19 * t25],
+            [0.0, 0.0, -dq2 * t18 * t26 - dq1 * t20 * t23, -t19 * t26],
         ],
-        [[0.0, 0.0], [0.0, 0.0], [t24, t25], [t25, t23]],
+        [[0.0, 0.0], [0.0, 0.0], [t25, t26], [t26, t23]],
     )
 }
 /// The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7.
@@ -377,20 +378,21 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t18 = 0.5 * t14 + t15 + t16 + t17;
     let t19 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t8 * t8 + t9 * t9 + t10 * t10)
         + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5;
-    let t20 = -t11 / t19;
+    let t20 = 1.0 / t19;
     let t21 = 1.0
         / (p.a2y * p.a2y * p.m2 * p.c2z * p.c2z + p.a2y * p.a2y * p.i2yy
-            + p.a2z * p.a2z * p.i2zz - t11 * t11 / t19);
-    let t22 = t20 * t21;
-    let t23 = u[0] - dq1 * dq2 * t18
+            + p.a2z * p.a2z * p.i2zz - t11 * t11 * t19 * t20 * t20);
+    let t22 = -t11 * t20;
+    let t23 = t21 * t22;
+    let t24 = u[0] - dq1 * dq2 * t18
         - dq2
             * (dq1 * t18
                 + dq2
                     * (p.a2y * p.m2 * p.c2z * t13 + p.a2y * p.i2yy * t12
                         + p.a2y * p.a2z * p.a2z * p.i2zz * t3));
-    let t24 = u[1] - p.g * p.a2y * p.a2z * p.m2 * p.c2z * t3
+    let t25 = u[1] - p.g * p.a2y * p.a2z * p.m2 * p.c2z * t3
         - dq1 * dq1 * (-0.5 * t14 - t15 - t16 - t17);
-    [dq1, dq2, (1.0 / t19 + t20 * t20 * t21) * t23 + t22 * t24, t22 * t23 + t21 * t24]
+    [dq1, dq2, (t20 + t21 * t22 * t22) * t24 + t23 * t25, t23 * t24 + t21 * t25]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
 ///
@@ -477,40 +479,43 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t20 = -0.5 * t14 - t15 - t16 - t17;
     let t21 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t8 * t8 + t9 * t9 + t10 * t10)
         + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5;
-    let t22 = -t11 / t21;
+    let t22 = 1.0 / t21;
     let t23 = 1.0
         / (p.a2y * p.a2y * p.m2 * p.c2z * p.c2z + p.a2y * p.a2y * p.i2yy
-            + p.a2z * p.a2z * p.i2zz - t11 * t11 / t21);
-    let t24 = 1.0 / t21 + t22 * t22 * t23;
-    let t25 = t22 * t23;
-    let t26 = -dq2 * t18 * t24 - dq1 * t20 * t25;
-    let t27 = -t19 * t24;
-    let t28 = -dq2 * t18 * t25 - dq1 * t20 * t23;
-    let t29 = -t19 * t25;
-    let t30 = t24 * t24 / p.r_weight[0] + t25 * t25 / p.r_weight[1];
-    let t31 = t24 * t25 / p.r_weight[0] + t23 * t25 / p.r_weight[1];
-    let t32 = t25 * t25 / p.r_weight[0] + t23 * t23 / p.r_weight[1];
-    let t33 = s23 * t30 + s24 * t31;
-    let t34 = s23 * t31 + s24 * t32;
-    let t35 = s34 * t31;
-    let t36 = s33 * t30 + t35;
-    let t37 = s33 * t31 + s34 * t32;
-    let t38 = s34 * t30 + s44 * t31;
-    let t39 = t35 + s44 * t32;
+            + p.a2z * p.a2z * p.i2zz - t11 * t11 * t21 * t22 * t22);
+    let t24 = -t11 * t22;
+    let t25 = t22 + t23 * t24 * t24;
+    let t26 = t23 * t24;
+    let t27 = 1.0 / p.r_weight[0];
+    let t28 = 1.0 / p.r_weight[1];
+    let t29 = -dq2 * t18 * t25 - dq1 * t20 * t26;
+    let t30 = -t19 * t25;
+    let t31 = -dq2 * t18 * t26 - dq1 * t20 * t23;
+    let t32 = -t19 * t26;
+    let t33 = t25 * t25 * t27 + t26 * t26 * t28;
+    let t34 = t25 * t26 * t27 + t23 * t26 * t28;
+    let t35 = t26 * t26 * t27 + t23 * t23 * t28;
+    let t36 = s23 * t33 + s24 * t34;
+    let t37 = s23 * t34 + s24 * t35;
+    let t38 = s34 * t34;
+    let t39 = s33 * t33 + t38;
+    let t40 = s33 * t34 + s34 * t35;
+    let t41 = s34 * t33 + s44 * t34;
+    let t42 = t38 + s44 * t35;
     [
-        s13 * (s13 * t30 + s14 * t31) - p.q_weight[0] + s14 * (s13 * t31 + s14 * t32),
-        s13 * t33 + s14 * t34,
-        s13 * t36 - s11 - s13 * t26 - s14 * t28 + s14 * t37,
-        s13 * t38 - s12 - s13 * t27 - s14 * t29 + s14 * t39,
-        s23 * t33 - p.q_weight[1] + s24 * t34,
-        s23 * t36 - s12 - s23 * t26 - s24 * t28 + s24 * t37,
-        s23 * t38 - s22 - s23 * t27 - s24 * t29 + s24 * t39,
-        s33 * t36 - 2.0 * s13 - p.q_weight[2] - 2.0 * s33 * t26 - 2.0 * s34 * t28
-            + s34 * t37,
-        s33 * t38 - s14 - s23 - s33 * t27 - s34 * t29 - s34 * t26 - s44 * t28
-            + s34 * t39,
-        s34 * t38 - 2.0 * s24 - p.q_weight[3] - 2.0 * s34 * t27 - 2.0 * s44 * t29
-            + s44 * t39,
+        s13 * (s13 * t33 + s14 * t34) - p.q_weight[0] + s14 * (s13 * t34 + s14 * t35),
+        s13 * t36 + s14 * t37,
+        s13 * t39 - s11 - s13 * t29 - s14 * t31 + s14 * t40,
+        s13 * t41 - s12 - s13 * t30 - s14 * t32 + s14 * t42,
+        s23 * t36 - p.q_weight[1] + s24 * t37,
+        s23 * t39 - s12 - s23 * t29 - s24 * t31 + s24 * t40,
+        s23 * t41 - s22 - s23 * t30 - s24 * t32 + s24 * t42,
+        s33 * t39 - 2.0 * s13 - p.q_weight[2] - 2.0 * s33 * t29 - 2.0 * s34 * t31
+            + s34 * t40,
+        s33 * t41 - s14 - s23 - s33 * t30 - s34 * t32 - s34 * t29 - s44 * t31
+            + s34 * t42,
+        s34 * t41 - 2.0 * s24 - p.q_weight[3] - 2.0 * s34 * t30 - 2.0 * s44 * t32
+            + s44 * t42,
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -560,20 +565,22 @@ pub fn control(
     let t9 = p.a2y * p.m2 * p.c2z * t6 + p.a2y * p.i2yy * t4 + p.a2z * p.i2zz * t5;
     let t10 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t6 * t6 + t7 * t7 + t8 * t8)
         + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5;
-    let t11 = -t9 / t10;
+    let t11 = 1.0 / t10;
     let t12 = 1.0
         / (p.a2y * p.a2y * p.m2 * p.c2z * p.c2z + p.a2y * p.a2y * p.i2yy
-            + p.a2z * p.a2z * p.i2zz - t9 * t9 / t10);
-    let t13 = t11 * t12;
-    let t14 = q1 - x_ref[0];
-    let t15 = q2 - x_ref[1];
-    let t16 = dq1 - x_ref[2];
-    let t17 = dq2 - x_ref[3];
-    let t18 = s13 * t14 + s23 * t15 + s33 * t16 + s34 * t17;
-    let t19 = s14 * t14 + s24 * t15 + s34 * t16 + s44 * t17;
+            + p.a2z * p.a2z * p.i2zz - t9 * t9 * t10 * t11 * t11);
+    let t13 = -t9 * t11;
+    let t14 = t12 * t13;
+    let t15 = q1 - x_ref[0];
+    let t16 = q2 - x_ref[1];
+    let t17 = dq1 - x_ref[2];
+    let t18 = dq2 - x_ref[3];
+    let t19 = s13 * t15 + s23 * t16 + s33 * t17 + s34 * t18;
+    let t20 = s14 * t15 + s24 * t16 + s34 * t17 + s44 * t18;
     [
-        -((1.0 / t10 + t11 * t11 * t12) * t18 + t13 * t19) / p.r_weight[0],
-        p.g * p.a2y * p.a2z * p.m2 * p.c2z * t3 - (t13 * t18 + t12 * t19) / p.r_weight[1],
+        -(1.0 / p.r_weight[0]) * ((t11 + t12 * t13 * t13) * t19 + t14 * t20),
+        p.g * p.a2y * p.a2z * p.m2 * p.c2z * t3
+            - (1.0 / p.r_weight[1]) * (t14 * t19 + t12 * t20),
     ]
 }
 /// ∂Ṡ/∂s of `riccati_rhs`, row k = packed Ṡ entry, column l = packed S entry.
@@ -664,72 +671,75 @@ pub fn riccati_jacobian_s(
     let t20 = -0.5 * t14 - t15 - t16 - t17;
     let t21 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t8 * t8 + t9 * t9 + t10 * t10)
         + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5;
-    let t22 = -t11 / t21;
+    let t22 = 1.0 / t21;
     let t23 = 1.0
         / (p.a2y * p.a2y * p.m2 * p.c2z * p.c2z + p.a2y * p.a2y * p.i2yy
-            + p.a2z * p.a2z * p.i2zz - t11 * t11 / t21);
-    let t24 = 1.0 / t21 + t22 * t22 * t23;
-    let t25 = t22 * t23;
-    let t26 = -dq2 * t18 * t24 - dq1 * t20 * t25;
-    let t27 = -t19 * t24;
-    let t28 = -dq2 * t18 * t25 - dq1 * t20 * t23;
-    let t29 = -t19 * t25;
-    let t30 = t24 * t24 / p.r_weight[0] + t25 * t25 / p.r_weight[1];
-    let t31 = t24 * t25 / p.r_weight[0] + t23 * t25 / p.r_weight[1];
-    let t32 = t25 * t25 / p.r_weight[0] + t23 * t23 / p.r_weight[1];
-    let t33 = s13 * t30;
-    let t34 = s14 * t31;
-    let t35 = t33 + t34;
-    let t36 = s13 * t31;
-    let t37 = s14 * t32;
+            + p.a2z * p.a2z * p.i2zz - t11 * t11 * t21 * t22 * t22);
+    let t24 = -t11 * t22;
+    let t25 = t22 + t23 * t24 * t24;
+    let t26 = t23 * t24;
+    let t27 = 1.0 / p.r_weight[0];
+    let t28 = 1.0 / p.r_weight[1];
+    let t29 = -dq2 * t18 * t25 - dq1 * t20 * t26;
+    let t30 = -t19 * t25;
+    let t31 = -dq2 * t18 * t26 - dq1 * t20 * t23;
+    let t32 = -t19 * t26;
+    let t33 = t25 * t25 * t27 + t26 * t26 * t28;
+    let t34 = t25 * t26 * t27 + t23 * t26 * t28;
+    let t35 = t26 * t26 * t27 + t23 * t23 * t28;
+    let t36 = s13 * t33;
+    let t37 = s14 * t34;
     let t38 = t36 + t37;
-    let t39 = s23 * t30;
-    let t40 = s24 * t31;
+    let t39 = s13 * t34;
+    let t40 = s14 * t35;
     let t41 = t39 + t40;
-    let t42 = s23 * t31;
-    let t43 = s24 * t32;
+    let t42 = s23 * t33;
+    let t43 = s24 * t34;
     let t44 = t42 + t43;
-    let t45 = s33 * t30;
-    let t46 = s34 * t31;
-    let t47 = s33 * t31;
-    let t48 = s34 * t32;
-    let t49 = s34 * t30;
-    let t50 = s44 * t31;
-    let t51 = s44 * t32;
-    let t52 = t45 - t26 + t46;
-    let t53 = t47 - t28 + t48;
-    let t54 = t49 - t27 + t50;
-    let t55 = t46 - t29 + t51;
+    let t45 = s23 * t34;
+    let t46 = s24 * t35;
+    let t47 = t45 + t46;
+    let t48 = s33 * t33;
+    let t49 = s34 * t34;
+    let t50 = s33 * t34;
+    let t51 = s34 * t35;
+    let t52 = s34 * t33;
+    let t53 = s44 * t34;
+    let t54 = s44 * t35;
+    let t55 = t48 - t29 + t49;
+    let t56 = t50 - t31 + t51;
+    let t57 = t52 - t30 + t53;
+    let t58 = t49 - t32 + t54;
     [
         [
             0.0,
             0.0,
-            2.0 * t33 + 2.0 * t34,
             2.0 * t36 + 2.0 * t37,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-        ],
-        [0.0, 0.0, t41, t44, 0.0, t35, t38, 0.0, 0.0, 0.0],
-        [-1.0, 0.0, t52, t53, 0.0, 0.0, 0.0, t35, t38, 0.0],
-        [0.0, -1.0, t54, t55, 0.0, 0.0, 0.0, 0.0, t35, t38],
-        [
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
             2.0 * t39 + 2.0 * t40,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ],
+        [0.0, 0.0, t44, t47, 0.0, t38, t41, 0.0, 0.0, 0.0],
+        [-1.0, 0.0, t55, t56, 0.0, 0.0, 0.0, t38, t41, 0.0],
+        [0.0, -1.0, t57, t58, 0.0, 0.0, 0.0, 0.0, t38, t41],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
             2.0 * t42 + 2.0 * t43,
+            2.0 * t45 + 2.0 * t46,
             0.0,
             0.0,
             0.0,
         ],
-        [0.0, -1.0, 0.0, 0.0, 0.0, t52, t53, t41, t44, 0.0],
-        [0.0, 0.0, 0.0, 0.0, -1.0, t54, t55, 0.0, t41, t44],
+        [0.0, -1.0, 0.0, 0.0, 0.0, t55, t56, t44, t47, 0.0],
+        [0.0, 0.0, 0.0, 0.0, -1.0, t57, t58, 0.0, t44, t47],
         [
             0.0,
             0.0,
@@ -738,8 +748,8 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             0.0,
-            2.0 * t45 - 2.0 * t26 + 2.0 * t46,
-            2.0 * t47 - 2.0 * t28 + 2.0 * t48,
+            2.0 * t48 - 2.0 * t29 + 2.0 * t49,
+            2.0 * t50 - 2.0 * t31 + 2.0 * t51,
             0.0,
         ],
         [
@@ -750,9 +760,9 @@ pub fn riccati_jacobian_s(
             0.0,
             -1.0,
             0.0,
-            t54,
-            t45 - t26 - t29 + 2.0 * t46 + t51,
-            t53,
+            t57,
+            t48 - t29 - t32 + 2.0 * t49 + t54,
+            t56,
         ],
         [
             0.0,
@@ -763,8 +773,8 @@ pub fn riccati_jacobian_s(
             0.0,
             -2.0,
             0.0,
-            2.0 * t49 - 2.0 * t27 + 2.0 * t50,
-            2.0 * t46 - 2.0 * t29 + 2.0 * t51,
+            2.0 * t52 - 2.0 * t30 + 2.0 * t53,
+            2.0 * t49 - 2.0 * t32 + 2.0 * t54,
         ],
     ]
 }
@@ -856,29 +866,33 @@ pub fn riccati_jacobian_x(
     let t51 = -0.5 * t44 - t45 - t46 - t47;
     let t52 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t17 * t17 + t25 * t25 + t35 * t35)
         + t36 + p.i2yy * t5 * t5 + p.i2zz * t6 * t6;
-    let t53 = p.a2y * p.a2y * p.m2 * p.c2z * p.c2z + p.a2y * p.a2y * p.i2yy
-        + p.a2z * p.a2z * p.i2zz - t37 * t37 / t52;
-    let t54 = -t37 / t52;
-    let t55 = 1.0 / t53;
-    let t56 = 1.0 / t52 + t54 * t54 * t55;
-    let t57 = t54 * t55;
-    let t58 = t44 + 2.0 * t45 + 2.0 * t46 + 2.0 * t47;
-    let t59 = t37 * t58 / (t52 * t52) - t48 / t52;
-    let t60 = -(t37 * t37 * t58 / (t52 * t52) - 2.0 * t37 * t48 / t52) / (t53 * t53);
-    let t61 = -t58 / (t52 * t52) + 2.0 * t54 * t55 * t59 + t54 * t54 * t60;
-    let t62 = t55 * t59 + t54 * t60;
-    let t63 = 2.0 * t56 * t61 / p.r_weight[0] + 2.0 * t57 * t62 / p.r_weight[1];
-    let t64 = t57 * t61 / p.r_weight[0] + t56 * t62 / p.r_weight[0]
-        + t57 * t60 / p.r_weight[1] + t55 * t62 / p.r_weight[1];
-    let t65 = 2.0 * t57 * t62 / p.r_weight[0] + 2.0 * t55 * t60 / p.r_weight[1];
-    let t66 = s23 * t63 + s24 * t64;
-    let t67 = s23 * t64 + s24 * t65;
-    let t68 = t4 - t2;
-    let t69 = 2.0 * t38 * t39 + t16 * t68 + t5 * (t13 - t12 - t14 + t15)
+    let t53 = 1.0 / t52;
+    let t54 = p.a2y * p.a2y * p.m2 * p.c2z * p.c2z + p.a2y * p.a2y * p.i2yy
+        + p.a2z * p.a2z * p.i2zz - t37 * t37 * t52 * t53 * t53;
+    let t55 = 1.0 / t54;
+    let t56 = -t37 * t53;
+    let t57 = t53 + t55 * t56 * t56;
+    let t58 = t55 * t56;
+    let t59 = 1.0 / p.r_weight[0];
+    let t60 = 1.0 / p.r_weight[1];
+    let t61 = t44 + 2.0 * t45 + 2.0 * t46 + 2.0 * t47;
+    let t62 = -t61 / (t52 * t52);
+    let t63 = -(-2.0 * t37 * t48 * t52 * t53 * t53 - t37 * t37 * t53 * t53 * t61
+        - 2.0 * t37 * t37 * t52 * t53 * t62) / (t54 * t54);
+    let t64 = -t48 * t53 - t37 * t62;
+    let t65 = t62 + t56 * t56 * t63 + 2.0 * t55 * t56 * t64;
+    let t66 = t56 * t63 + t55 * t64;
+    let t67 = 2.0 * t57 * t59 * t65 + 2.0 * t58 * t60 * t66;
+    let t68 = t58 * t59 * t65 + t57 * t59 * t66 + t58 * t60 * t63 + t55 * t60 * t66;
+    let t69 = 2.0 * t58 * t59 * t66 + 2.0 * t55 * t60 * t63;
+    let t70 = s23 * t67 + s24 * t68;
+    let t71 = s23 * t68 + s24 * t69;
+    let t72 = t4 - t2;
+    let t73 = 2.0 * t38 * t39 + t16 * t72 + t5 * (t13 - t12 - t14 + t15)
         - p.a2y * p.a2z * t2 * t11 - 2.0 * p.a2y * p.a2z * t3 * t40
         - t6 * (t7 + t8 + t9 - t10);
-    let t70 = p.m2
-        * (2.0 * t41 * t41 + 2.0 * t17 * t69 + 2.0 * t42 * t42
+    let t74 = p.m2
+        * (2.0 * t41 * t41 + 2.0 * t17 * t73 + 2.0 * t42 * t42
             + 2.0 * t25 * (t20 - t18 - 4.0 * t19 + 4.0 * t21 - 4.0 * t22 + t23 + t24)
             + 2.0 * t43 * t43
             + 2.0 * t35
@@ -886,83 +900,83 @@ pub fn riccati_jacobian_x(
                     + 2.0 * t33 - 2.0 * t34 - 2.0 * p.o2x * p.a2y * p.a2y * t0 * t2 * t2
                     - 2.0 * p.o2x * p.a2z * p.a2z * t0 * t2 * t2
                     + 2.0 * p.o2x * t0 * t2 * t2));
-    let t71 = p.a2z * p.a2z * p.i2xx * t2 * t2;
-    let t72 = p.i2yy * t38 * t38;
-    let t73 = p.i2yy * t5 * t68;
-    let t74 = p.a2y * p.a2z * p.i2zz * t2 * t6;
-    let t75 = p.a2y * p.a2y * p.a2z * p.a2z * p.i2zz * t3 * t3;
-    let t76 = 0.5 * t70 - t36 + t71 + t72 + t73 + t74 + t75;
-    let t77 = t36 - 0.5 * t70 - t71 - t72 - t73 - t74 - t75;
-    let t78 = -dq2 * t56 * t76 - dq2 * t49 * t61 - dq1 * t57 * t77 - dq1 * t51 * t62;
-    let t79 = -dq2 * t57 * t76 - dq2 * t49 * t62 - dq1 * t55 * t77 - dq1 * t51 * t60;
-    let t80 = s34 * t64;
-    let t81 = s33 * t63 + t80;
-    let t82 = s33 * t64 + s34 * t65;
-    let t83 = -t51 * t57;
-    let t84 = -t51 * t55;
-    let t85 = -t49 * t56;
-    let t86 = -t49 * t57;
-    let t87 = -s13 * t85 - s14 * t86;
-    let t88 = dq1 * t76
+    let t75 = p.a2z * p.a2z * p.i2xx * t2 * t2;
+    let t76 = p.i2yy * t38 * t38;
+    let t77 = p.i2yy * t5 * t72;
+    let t78 = p.a2y * p.a2z * p.i2zz * t2 * t6;
+    let t79 = p.a2y * p.a2y * p.a2z * p.a2z * p.i2zz * t3 * t3;
+    let t80 = 0.5 * t74 - t36 + t75 + t76 + t77 + t78 + t79;
+    let t81 = t36 - 0.5 * t74 - t75 - t76 - t77 - t78 - t79;
+    let t82 = -dq2 * t57 * t80 - dq2 * t49 * t65 - dq1 * t58 * t81 - dq1 * t51 * t66;
+    let t83 = -dq2 * t58 * t80 - dq2 * t49 * t66 - dq1 * t55 * t81 - dq1 * t51 * t63;
+    let t84 = s34 * t68;
+    let t85 = s33 * t67 + t84;
+    let t86 = s33 * t68 + s34 * t69;
+    let t87 = -t51 * t58;
+    let t88 = -t51 * t55;
+    let t89 = -t49 * t57;
+    let t90 = -t49 * t58;
+    let t91 = -s13 * t89 - s14 * t90;
+    let t92 = dq1 * t80
         + dq2
-            * (p.a2y * p.m2 * p.c2z * t69 + p.a2y * p.i2yy * t68
+            * (p.a2y * p.m2 * p.c2z * t73 + p.a2y * p.i2yy * t72
                 + p.a2y * p.a2z * p.a2z * p.i2zz * t2);
-    let t89 = -t56 * t88 - t50 * t61;
-    let t90 = -t57 * t88 - t50 * t62;
-    let t91 = s34 * t63 + s44 * t64;
-    let t92 = t80 + s44 * t65;
-    let t93 = -t48 * t56;
-    let t94 = -t48 * t57;
-    let t95 = -s23 * t85 - s24 * t86;
-    let t96 = s33 * t85;
-    let t97 = s34 * t86;
-    let t98 = s34 * t85;
-    let t99 = s44 * t86;
+    let t93 = -t57 * t92 - t50 * t65;
+    let t94 = -t58 * t92 - t50 * t66;
+    let t95 = s34 * t67 + s44 * t68;
+    let t96 = t84 + s44 * t69;
+    let t97 = -t48 * t57;
+    let t98 = -t48 * t58;
+    let t99 = -s23 * t89 - s24 * t90;
+    let t100 = s33 * t89;
+    let t101 = s34 * t90;
+    let t102 = s34 * t89;
+    let t103 = s44 * t90;
     [
-        [0.0, s13 * (s13 * t63 + s14 * t64) + s14 * (s13 * t64 + s14 * t65), 0.0, 0.0],
-        [0.0, s13 * t66 + s14 * t67, 0.0, 0.0],
+        [0.0, s13 * (s13 * t67 + s14 * t68) + s14 * (s13 * t68 + s14 * t69), 0.0, 0.0],
+        [0.0, s13 * t70 + s14 * t71, 0.0, 0.0],
         [
             0.0,
-            s13 * t81 - s13 * t78 - s14 * t79 + s14 * t82,
-            -s13 * t83 - s14 * t84,
-            t87,
+            s13 * t85 - s13 * t82 - s14 * t83 + s14 * t86,
+            -s13 * t87 - s14 * t88,
+            t91,
         ],
         [
             0.0,
-            s13 * t91 - s13 * t89 - s14 * t90 + s14 * t92,
-            t87,
-            -s13 * t93 - s14 * t94,
+            s13 * t95 - s13 * t93 - s14 * t94 + s14 * t96,
+            t91,
+            -s13 * t97 - s14 * t98,
         ],
-        [0.0, s23 * t66 + s24 * t67, 0.0, 0.0],
+        [0.0, s23 * t70 + s24 * t71, 0.0, 0.0],
         [
             0.0,
-            s23 * t81 - s23 * t78 - s24 * t79 + s24 * t82,
-            -s23 * t83 - s24 * t84,
-            t95,
-        ],
-        [
-            0.0,
-            s23 * t91 - s23 * t89 - s24 * t90 + s24 * t92,
-            t95,
-            -s23 * t93 - s24 * t94,
+            s23 * t85 - s23 * t82 - s24 * t83 + s24 * t86,
+            -s23 * t87 - s24 * t88,
+            t99,
         ],
         [
             0.0,
-            s33 * t81 - 2.0 * s33 * t78 - 2.0 * s34 * t79 + s34 * t82,
-            -2.0 * s33 * t83 - 2.0 * s34 * t84,
-            -2.0 * t96 - 2.0 * t97,
+            s23 * t95 - s23 * t93 - s24 * t94 + s24 * t96,
+            t99,
+            -s23 * t97 - s24 * t98,
         ],
         [
             0.0,
-            s33 * t91 - s33 * t89 - s34 * t90 - s34 * t78 - s44 * t79 + s34 * t92,
-            -t96 - t97 - s34 * t83 - s44 * t84,
-            -s33 * t93 - s34 * t94 - t98 - t99,
+            s33 * t85 - 2.0 * s33 * t82 - 2.0 * s34 * t83 + s34 * t86,
+            -2.0 * s33 * t87 - 2.0 * s34 * t88,
+            -2.0 * t100 - 2.0 * t101,
         ],
         [
             0.0,
-            s34 * t91 - 2.0 * s34 * t89 - 2.0 * s44 * t90 + s44 * t92,
-            -2.0 * t98 - 2.0 * t99,
-            -2.0 * s34 * t93 - 2.0 * s44 * t94,
+            s33 * t95 - s33 * t93 - s34 * t94 - s34 * t82 - s44 * t83 + s34 * t96,
+            -t100 - t101 - s34 * t87 - s44 * t88,
+            -s33 * t97 - s34 * t98 - t102 - t103,
+        ],
+        [
+            0.0,
+            s34 * t95 - 2.0 * s34 * t93 - 2.0 * s44 * t94 + s44 * t96,
+            -2.0 * t102 - 2.0 * t103,
+            -2.0 * s34 * t97 - 2.0 * s44 * t98,
         ],
     ]
 }
@@ -1048,24 +1062,27 @@ pub fn dynamics_jacobian(
     let t52 = -0.5 * t44 - t45 - t46 - t47;
     let t53 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t17 * t17 + t25 * t25 + t35 * t35)
         + t36 + p.i2yy * t5 * t5 + p.i2zz * t6 * t6;
-    let t54 = p.a2y * p.a2y * p.m2 * p.c2z * p.c2z + p.a2y * p.a2y * p.i2yy
-        + p.a2z * p.a2z * p.i2zz - t37 * t37 / t53;
-    let t55 = -t37 / t53;
-    let t56 = 1.0 / t54;
-    let t57 = 1.0 / t53 + t55 * t55 * t56;
-    let t58 = t55 * t56;
-    let t59 = u[0] - dq1 * dq2 * t49 - dq2 * (t50 + t51);
-    let t60 = u[1] - p.g * p.a2y * p.a2z * p.m2 * p.c2z * t3 - dq1 * dq1 * t52;
-    let t61 = t44 + 2.0 * t45 + 2.0 * t46 + 2.0 * t47;
-    let t62 = t37 * t61 / (t53 * t53) - t48 / t53;
-    let t63 = -(t37 * t37 * t61 / (t53 * t53) - 2.0 * t37 * t48 / t53) / (t54 * t54);
-    let t64 = t56 * t62 + t55 * t63;
-    let t65 = t4 - t2;
-    let t66 = 2.0 * t38 * t39 + t16 * t65 + t5 * (t13 - t12 - t14 + t15)
+    let t54 = 1.0 / t53;
+    let t55 = p.a2y * p.a2y * p.m2 * p.c2z * p.c2z + p.a2y * p.a2y * p.i2yy
+        + p.a2z * p.a2z * p.i2zz - t37 * t37 * t53 * t54 * t54;
+    let t56 = 1.0 / t55;
+    let t57 = -t37 * t54;
+    let t58 = t54 + t56 * t57 * t57;
+    let t59 = t56 * t57;
+    let t60 = u[0] - dq1 * dq2 * t49 - dq2 * (t50 + t51);
+    let t61 = u[1] - p.g * p.a2y * p.a2z * p.m2 * p.c2z * t3 - dq1 * dq1 * t52;
+    let t62 = t44 + 2.0 * t45 + 2.0 * t46 + 2.0 * t47;
+    let t63 = -t62 / (t53 * t53);
+    let t64 = -(-2.0 * t37 * t48 * t53 * t54 * t54 - t37 * t37 * t54 * t54 * t62
+        - 2.0 * t37 * t37 * t53 * t54 * t63) / (t55 * t55);
+    let t65 = -t48 * t54 - t37 * t63;
+    let t66 = t57 * t64 + t56 * t65;
+    let t67 = t4 - t2;
+    let t68 = 2.0 * t38 * t39 + t16 * t67 + t5 * (t13 - t12 - t14 + t15)
         - p.a2y * p.a2z * t2 * t11 - 2.0 * p.a2y * p.a2z * t3 * t40
         - t6 * (t7 + t8 + t9 - t10);
-    let t67 = p.m2
-        * (2.0 * t41 * t41 + 2.0 * t17 * t66 + 2.0 * t42 * t42
+    let t69 = p.m2
+        * (2.0 * t41 * t41 + 2.0 * t17 * t68 + 2.0 * t42 * t42
             + 2.0 * t25 * (t20 - t18 - 4.0 * t19 + 4.0 * t21 - 4.0 * t22 + t23 + t24)
             + 2.0 * t43 * t43
             + 2.0 * t35
@@ -1073,40 +1090,40 @@ pub fn dynamics_jacobian(
                     + 2.0 * t33 - 2.0 * t34 - 2.0 * p.o2x * p.a2y * p.a2y * t0 * t2 * t2
                     - 2.0 * p.o2x * p.a2z * p.a2z * t0 * t2 * t2
                     + 2.0 * p.o2x * t0 * t2 * t2));
-    let t68 = p.a2z * p.a2z * p.i2xx * t2 * t2;
-    let t69 = p.i2yy * t38 * t38;
-    let t70 = p.i2yy * t5 * t65;
-    let t71 = p.a2y * p.a2z * p.i2zz * t2 * t6;
-    let t72 = p.a2y * p.a2y * p.a2z * p.a2z * p.i2zz * t3 * t3;
-    let t73 = 0.5 * t67 - t36 + t68 + t69 + t70 + t71 + t72;
-    let t74 = -dq1 * dq2 * t73
+    let t70 = p.a2z * p.a2z * p.i2xx * t2 * t2;
+    let t71 = p.i2yy * t38 * t38;
+    let t72 = p.i2yy * t5 * t67;
+    let t73 = p.a2y * p.a2z * p.i2zz * t2 * t6;
+    let t74 = p.a2y * p.a2y * p.a2z * p.a2z * p.i2zz * t3 * t3;
+    let t75 = 0.5 * t69 - t36 + t70 + t71 + t72 + t73 + t74;
+    let t76 = -dq1 * dq2 * t75
         - dq2
-            * (dq1 * t73
+            * (dq1 * t75
                 + dq2
-                    * (p.a2y * p.m2 * p.c2z * t66 + p.a2y * p.i2yy * t65
+                    * (p.a2y * p.m2 * p.c2z * t68 + p.a2y * p.i2yy * t67
                         + p.a2y * p.a2z * p.a2z * p.i2zz * t2));
-    let t75 = -p.g * p.a2y * p.a2z * p.m2 * p.c2z * t2
-        - dq1 * dq1 * (t36 - 0.5 * t67 - t68 - t69 - t70 - t71 - t72);
-    let t76 = -2.0 * t50 - 2.0 * t51;
+    let t77 = -p.g * p.a2y * p.a2z * p.m2 * p.c2z * t2
+        - dq1 * dq1 * (t36 - 0.5 * t69 - t70 - t71 - t72 - t73 - t74);
+    let t78 = -2.0 * t50 - 2.0 * t51;
     (
         [
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
             [
                 0.0,
-                t59 * (-t61 / (t53 * t53) + 2.0 * t55 * t56 * t62 + t55 * t55 * t63)
-                    + t57 * t74 + t60 * t64 + t58 * t75,
-                -2.0 * dq2 * t49 * t57 - 2.0 * dq1 * t52 * t58,
-                t57 * t76,
+                t60 * (t63 + t57 * t57 * t64 + 2.0 * t56 * t57 * t65) + t58 * t76
+                    + t61 * t66 + t59 * t77,
+                -2.0 * dq2 * t49 * t58 - 2.0 * dq1 * t52 * t59,
+                t58 * t78,
             ],
             [
                 0.0,
-                t59 * t64 + t58 * t74 + t60 * t63 + t56 * t75,
-                -2.0 * dq2 * t49 * t58 - 2.0 * dq1 * t52 * t56,
-                t58 * t76,
+                t60 * t66 + t59 * t76 + t61 * t64 + t56 * t77,
+                -2.0 * dq2 * t49 * t59 - 2.0 * dq1 * t52 * t56,
+                t59 * t78,
             ],
         ],
-        [[0.0, 0.0], [0.0, 0.0], [t57, t58], [t58, t56]],
+        [[0.0, 0.0], [0.0, 0.0], [t58, t59], [t59, t56]],
     )
 }
 /// ∂u/∂x of `control` (eq. 33), with x_ref and S held fixed.
@@ -1165,19 +1182,22 @@ pub fn control_jacobian(
         + p.a2y * p.a2z * p.a2z * p.i2zz * t3;
     let t15 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t8 * t8 + t9 * t9 + t10 * t10)
         + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5;
-    let t16 = p.a2y * p.a2y * p.m2 * p.c2z * p.c2z + p.a2y * p.a2y * p.i2yy
-        + p.a2z * p.a2z * p.i2zz - t11 * t11 / t15;
-    let t17 = -t11 / t15;
-    let t18 = 1.0 / t16;
-    let t19 = 1.0 / t15 + t17 * t17 * t18;
-    let t20 = t17 * t18;
-    let t21 = q1 - x_ref[0];
-    let t22 = q2 - x_ref[1];
-    let t23 = dq1 - x_ref[2];
-    let t24 = dq2 - x_ref[3];
-    let t25 = s13 * t21 + s23 * t22 + s33 * t23 + s34 * t24;
-    let t26 = s14 * t21 + s24 * t22 + s34 * t23 + s44 * t24;
-    let t27 = p.m2
+    let t16 = 1.0 / t15;
+    let t17 = p.a2y * p.a2y * p.m2 * p.c2z * p.c2z + p.a2y * p.a2y * p.i2yy
+        + p.a2z * p.a2z * p.i2zz - t11 * t11 * t15 * t16 * t16;
+    let t18 = 1.0 / t17;
+    let t19 = -t11 * t16;
+    let t20 = t16 + t18 * t19 * t19;
+    let t21 = t18 * t19;
+    let t22 = 1.0 / p.r_weight[0];
+    let t23 = 1.0 / p.r_weight[1];
+    let t24 = q1 - x_ref[0];
+    let t25 = q2 - x_ref[1];
+    let t26 = dq1 - x_ref[2];
+    let t27 = dq2 - x_ref[3];
+    let t28 = s13 * t24 + s23 * t25 + s33 * t26 + s34 * t27;
+    let t29 = s14 * t24 + s24 * t25 + s34 * t26 + s44 * t27;
+    let t30 = p.m2
         * (2.0 * t8 * t13
             + 2.0 * t9
                 * (p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2
@@ -1202,24 +1222,27 @@ pub fn control_jacobian(
                     + 2.0 * p.o2x * t0 * t2 * t3))
         + 2.0 * p.a2z * p.a2z * p.i2xx * t2 * t3 + 2.0 * p.i2yy * t4 * t12
         + 2.0 * p.a2y * p.a2z * p.i2zz * t3 * t5;
-    let t28 = t11 * t27 / (t15 * t15) - t14 / t15;
-    let t29 = -(t11 * t11 * t27 / (t15 * t15) - 2.0 * t11 * t14 / t15) / (t16 * t16);
-    let t30 = t18 * t28 + t17 * t29;
-    let t31 = s34 * t20;
+    let t31 = -t30 / (t15 * t15);
+    let t32 = -(-2.0 * t11 * t14 * t15 * t16 * t16 - t11 * t11 * t16 * t16 * t30
+        - 2.0 * t11 * t11 * t15 * t16 * t31) / (t17 * t17);
+    let t33 = -t14 * t16 - t11 * t31;
+    let t34 = t19 * t32 + t18 * t33;
+    let t35 = s34 * t21;
     [
         [
-            -(s13 * t19 + s14 * t20) / p.r_weight[0],
-            -(t25 * (-t27 / (t15 * t15) + 2.0 * t17 * t18 * t28 + t17 * t17 * t29)
-                + s23 * t19 + t26 * t30 + s24 * t20) / p.r_weight[0],
-            -(s33 * t19 + t31) / p.r_weight[0],
-            -(s34 * t19 + s44 * t20) / p.r_weight[0],
+            -t22 * (s13 * t20 + s14 * t21),
+            -t22
+                * (t28 * (t31 + t19 * t19 * t32 + 2.0 * t18 * t19 * t33) + s23 * t20
+                    + t29 * t34 + s24 * t21),
+            -t22 * (s33 * t20 + t35),
+            -t22 * (s34 * t20 + s44 * t21),
         ],
         [
-            -(s13 * t20 + s14 * t18) / p.r_weight[1],
+            -t23 * (s13 * t21 + s14 * t18),
             p.g * p.a2y * p.a2z * p.m2 * p.c2z * t2
-                - (t25 * t30 + s23 * t20 + t26 * t29 + s24 * t18) / p.r_weight[1],
-            -(s33 * t20 + s34 * t18) / p.r_weight[1],
-            -(t31 + s44 * t18) / p.r_weight[1],
+                - t23 * (t28 * t34 + s23 * t21 + t29 * t32 + s24 * t18),
+            -t23 * (s33 * t21 + s34 * t18),
+            -t23 * (t35 + s44 * t18),
         ],
     ]
 }

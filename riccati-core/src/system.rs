@@ -194,6 +194,9 @@ pub fn spd_inverse(ctx: &mut Ctx, m: &[Vec<Id>]) -> Vec<Vec<Id>> {
         let s = ctx.add(&sub);
         let dj = ctx.sub(m[j][j], s);
         d[j] = share(ctx, dj);
+        // One division per pivot: the multipliers use the shared reciprocal.
+        let inv_dj = ctx.pow(d[j], -1);
+        let inv_dj = share(ctx, inv_dj);
         l[j][j] = one;
         for i in j + 1..n {
             let mut sub = Vec::new();
@@ -207,7 +210,7 @@ pub fn spd_inverse(ctx: &mut Ctx, m: &[Vec<Id>]) -> Vec<Vec<Id>> {
             l[i][j] = if ctx.is_zero(num) {
                 zero
             } else {
-                ctx.div(num, d[j])
+                ctx.mul2(num, inv_dj)
             };
         }
     }
@@ -233,7 +236,7 @@ pub fn spd_inverse(ctx: &mut Ctx, m: &[Vec<Id>]) -> Vec<Vec<Id>> {
             let v = ctx.pow(di, -1);
             share(ctx, v)
         })
-        .collect();
+        .collect(); // the same nodes as the `inv_dj` above (hash-consed)
     let mut inv = vec![vec![zero; n]; n];
     for i in 0..n {
         for j in i..n {
@@ -275,8 +278,20 @@ impl System {
         let u: Vec<Id> = (0..n).map(|i| ctx.named(&names::u(i))).collect();
         let q_weight = weight_symbols(ctx, &model.q_weight, "q_weight");
         let r_weight = weight_symbols(ctx, &model.r_weight, "r_weight");
-        let r_inv = spd_inverse(ctx, &r_weight);
+        let mut r_inv = spd_inverse(ctx, &r_weight);
         let m_inv = spd_inverse(ctx, &model.mass);
+        // With a dense M every entry of N_vv = M⁻¹R⁻¹M⁻¹ is a sum over k of
+        // terms ·/r_k: share 1/r_k so that is one division per input, not
+        // one per term (UR5: 126 divisions fewer per Riccati evaluation). A
+        // diagonal M keeps the exact folding N_ii = 1/(M_ii² r_i).
+        let m_dense = (0..n).any(|i| (0..n).any(|j| i != j && !ctx.is_zero(model.mass[i][j])));
+        if m_dense {
+            for row in r_inv.iter_mut() {
+                for e in row.iter_mut() {
+                    *e = ctx.share(*e);
+                }
+            }
+        }
         let minv_c = matmul(ctx, &m_inv, &model.coriolis);
 
         // A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]]

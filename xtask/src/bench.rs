@@ -281,7 +281,7 @@ pub fn bench() -> Result<(), TaskError> {
     );
     let _ = writeln!(
         md,
-        "Machine: {}. Median ns per call (31 samples of ≈ 5 ms after 0.2 s warm-up), one run.\n",
+        "Machine: {}. Median ns per call over 31 interleaved rounds of ≈ 5 ms batches per variant (after 0.2 s warm-up each); ratios are medians of the per-round ratios. One run.\n",
         machine()
     );
     let _ = writeln!(
@@ -314,8 +314,11 @@ pub fn bench() -> Result<(), TaskError> {
                 format!("{} ({})", p[2], p[3])
             })
             .unwrap_or_default();
-        let rc = ours / cas;
-        let rn = nal.map(|n| ours / n);
+        // Medians of per-round ratios (interleaved rounds), not ratios of medians.
+        let rc: f64 = field(line, "ours_over_casadi")
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(ours / cas);
+        let rn: Option<f64> = field(line, "ours_over_nalgebra").and_then(|v| v.parse().ok());
         let _ = writeln!(
             md,
             "| {m} | {f} | {ours:.1} | {} | {cas:.1} | {rc:.2} | {} | {ops} | {ci} |",
