@@ -44,7 +44,10 @@ impl Report {
         let (nal, r_nal) = if has_nalgebra {
             (
                 format!("{:.3}", median(col(1))),
-                format!("{:.4}", median(rounds.iter().map(|r| r[0] / r[1]).collect())),
+                format!(
+                    "{:.4}",
+                    median(rounds.iter().map(|r| r[0] / r[1]).collect())
+                ),
             )
         } else {
             ("null".to_string(), "null".to_string())
