@@ -9,6 +9,18 @@ use nalgebra::{DMatrix, DVector};
 use riccati_core::expr::{Evaluator, Id};
 use riccati_core::model::Model;
 
+/// Every model file of arm-models/src (each holds one arm), sorted.
+pub fn model_files() -> Vec<String> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../arm-models/src");
+    let mut files: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|f| f.ends_with(".rs") && f != "lib.rs")
+        .collect();
+    files.sort();
+    files
+}
+
 /// Reads and validates the one model of an `arm-models/src` file.
 pub fn load_model(file: &str) -> Model {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -12,7 +12,7 @@ use generated::registry::ARMS;
 use nalgebra::{DMatrix, DVector};
 use riccati_core::expr::Evaluator;
 use riccati_core::rng::Rng;
-use tests::load_model;
+use tests::{load_model, model_files};
 
 const STATES: usize = 200;
 
@@ -115,18 +115,6 @@ fn dynamics_solve_the_equation_of_motion() {
             );
         }
     }
-}
-
-/// Model files in arm-models/src (each holds one arm).
-fn model_files() -> Vec<String> {
-    let dir = xtask::workspace_root().join("arm-models/src");
-    let mut files: Vec<String> = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
-        .filter(|f| f.ends_with(".rs") && f != "lib.rs")
-        .collect();
-    files.sort();
-    files
 }
 
 #[test]

@@ -6,7 +6,7 @@ use std::collections::HashMap;
 
 use nalgebra::DMatrix;
 use riccati_core::expr::Evaluator;
-use tests::load_model;
+use tests::{load_model, model_files};
 
 #[test]
 fn checked_in_generated_code_is_fresh() {
@@ -14,18 +14,6 @@ fn checked_in_generated_code_is_fresh() {
     if let Err(e) = xtask::generate_workspace(true) {
         panic!("{e}");
     }
-}
-
-/// Every model file of arm-models/src.
-fn model_files() -> Vec<String> {
-    let dir = xtask::workspace_root().join("arm-models/src");
-    let mut files: Vec<String> = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
-        .filter(|f| f.ends_with(".rs") && f != "lib.rs")
-        .collect();
-    files.sort();
-    files
 }
 
 fn model_text(file: &str) -> String {

@@ -111,19 +111,7 @@ impl<L: Lower> Deriver<'_, L> {
             ));
             return None;
         }
-        for q in self.low.joints() {
-            let s = self.ctx().as_sym(q).expect("joint symbol");
-            let d = self.ctx().diff(id, s);
-            if !self.ctx().is_zero(d) {
-                let name = self.ctx().symbol_name(s).to_string();
-                self.errs.push(Error::new(
-                    e.span(),
-                    format!("{what} must be a number or a parameter expression, not depend on the joint `{name}`"),
-                ));
-                return None;
-            }
-        }
-        Some(id)
+        self.constant_free_of_joints(e, id, what)
     }
 
     /// `(cos θ, sin θ)` of `θ = joint + angle`, with multiples of π/2 in `angle` exact.
@@ -158,7 +146,7 @@ impl<L: Lower> Deriver<'_, L> {
                 return None;
             }
         };
-        let _ = self.constant_free_of_joints(angle, rest)?;
+        self.constant_free_of_joints(angle, rest, "an angle offset")?;
         let c1 = self.ctx().func(Func::Cos, rest);
         let s1 = self.ctx().func(Func::Sin, rest);
         let (mut c, mut s) = match joint {
@@ -184,7 +172,8 @@ impl<L: Lower> Deriver<'_, L> {
         Some((c, s))
     }
 
-    fn constant_free_of_joints(&mut self, e: &Expr, id: Id) -> Option<Id> {
+    /// `id` (lowered from `e`) if it depends on no joint, else an error at `e`.
+    fn constant_free_of_joints(&mut self, e: &Expr, id: Id, what: &str) -> Option<Id> {
         for q in self.low.joints() {
             let s = self.ctx().as_sym(q).expect("joint symbol");
             let d = self.ctx().diff(id, s);
@@ -192,7 +181,7 @@ impl<L: Lower> Deriver<'_, L> {
                 let name = self.ctx().symbol_name(s).to_string();
                 self.errs.push(Error::new(
                     e.span(),
-                    format!("a geometric constant must not depend on the joint `{name}`"),
+                    format!("{what} must be a number or a parameter expression, not depend on the joint `{name}`"),
                 ));
                 return None;
             }
