@@ -321,7 +321,11 @@ pub fn ensure_venv() -> Result<PathBuf, TaskError> {
     eprintln!(
         "setting up {} with {system_python} ({})",
         venv.display(),
-        req.trim().replace('\n', ", ")
+        req.lines()
+            .map(str::trim)
+            .filter(|l| !l.is_empty() && !l.starts_with('#'))
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     let status = std::process::Command::new(&system_python)
         .args(["-m", "venv"])
