@@ -142,11 +142,10 @@ fn gravity_is_the_gradient_of_the_potential() {
         let ev = Evaluator::new(&m.ctx, &[v]);
         let params: Vec<f64> = m.params.iter().map(|(_, v)| *v).collect();
         let env = |x: &[f64]| -> Vec<f64> {
+            // The kinematics block's `pi` symbol (after the parameters) is left
+            // out: it never reaches V, and would evaluate to NaN if it did.
             let mut e = x.to_vec();
             e.extend(&params);
-            // Symbols after the parameters (the kinematics block's `pi`) never
-            // reach V; give them a value anyway.
-            e.resize(m.ctx.symbol_count(), std::f64::consts::PI);
             e
         };
         for (x, u) in states(arm) {
@@ -220,9 +219,7 @@ fn planar_2r_from_dh_is_the_typed_planar2() {
     for _ in 0..100 {
         let mut env: Vec<f64> = (0..4).map(|_| rng.uniform(-3.0, 3.0)).collect();
         env.extend(typed.params.iter().map(|(_, v)| *v));
-        let mut env_d = env.clone();
-        env_d.resize(dh.ctx.symbol_count(), std::f64::consts::PI);
-        let (a, b) = (ev_t.eval(&env), ev_d.eval(&env_d));
+        let (a, b) = (ev_t.eval(&env), ev_d.eval(&env));
         for k in 0..2 {
             assert!(
                 (a[k] - b[k]).abs() <= 1e-12 * (1.0 + a[k].abs()),

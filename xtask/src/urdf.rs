@@ -642,7 +642,6 @@ fn bandwidth_r(text: &str) -> Result<Vec<f64>, TaskError> {
     let ev = riccati_core::expr::Evaluator::new(&m.ctx, &diag);
     let mut env = vec![0.0; 2 * n];
     env.extend(m.params.iter().map(|(_, v)| *v));
-    env.resize(m.ctx.symbol_count(), std::f64::consts::PI);
     Ok(ev
         .eval(&env)
         .iter()
