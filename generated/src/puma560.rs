@@ -321,10 +321,10 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let t121 = p.d4 * t8 * t10 * t13 - p.a3 * t11 * t13 + p.d4 * t9 * t12
         + p.r6z * t8 * t13 + p.r6z * t9 * t10 * t12;
     let t122 = p.i6zz * t9 * t11;
-    let t123 = p.i6xx * t43 * t45;
-    let t124 = p.i6yy * t44 * t46;
-    let t125 = p.i6zz * t9 * t11 * t42;
-    let t126 = p.i6zz * t10;
+    let t123 = p.i6zz * t10;
+    let t124 = p.i6xx * t43 * t45;
+    let t125 = p.i6yy * t44 * t46;
+    let t126 = p.i6zz * t9 * t11 * t42;
     let t127 = p.i6xx * t43 * t43;
     let t128 = p.i6yy * t44 * t44;
     let t129 = p.i6zz * t9 * t9 * t11 * t11;
@@ -333,10 +333,10 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let t132 = p.m2 * (-p.r2y * p.r2z * t2 - p.r2z * t3 * t47)
         + p.m3 * (t50 * t56 + t52 * t55) + p.m4 * (t61 * t66 + t54 * t62 + t63 * t69)
         - t72 + t73 + p.m5 * (t83 * t91 + t84 * t92 + t85 * t93) - t97 - t98 + t99
-        + p.m6 * (t111 * t117 + t112 * t118 + t113 * t119) + t123 + t124 + t125;
+        + p.m6 * (t111 * t117 + t112 * t118 + t113 * t119) + t124 + t125 + t126;
     let t133 = p.m3 * (t52 * t57 - p.r3z * t50) - t72 + t73
         + p.m4 * (t61 * t70 + p.a3 * t62 + t63 * t71) - t97 - t98 + t99
-        + p.m5 * (t83 * t94 + p.d4 * t9 * t84 + t85 * t95) + t123 + t124 + t125
+        + p.m5 * (t83 * t94 + p.d4 * t9 * t84 + t85 * t95) + t124 + t125 + t126
         + p.m6 * (t111 * t120 + t112 * t121 + t95 * t113);
     let t134 = p.i4yy * t16 + p.i5xx * t11 * t40 + p.i5zz * t10 * t42
         + p.m6 * (-p.r6z * t11 * t13 * t111 - p.r6z * t11 * t12 * t112)
@@ -412,7 +412,7 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
                 - p.i5zz * t11 * t11 + p.i6xx * t11 * t11
                 - p.i6xx * t11 * t11 * t13 * t13 - p.i6zz * t11 * t11,
             t131,
-            t126,
+            t123,
         ],
         [
             t135,
@@ -423,7 +423,7 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
                 - p.i6yy * t13 * t13,
             0.0,
         ],
-        [t136, t122, t122, t126, 0.0, p.i6zz],
+        [t136, t122, t122, t123, 0.0, p.i6zz],
     ]
 }
 /// C(q, q̇) of eq. 1, derived from M by the Christoffel symbols of the first kind, C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ (Ṁ − 2C skew-symmetric, Property 2).

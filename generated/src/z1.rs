@@ -428,35 +428,35 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let t145 = t142 + t143 - t144;
     let t146 = p.i6xy * t7 + p.i6yy * t6 * t8 - p.i6yz * t6 * t9;
     let t147 = p.i6xz * t7 + p.i6yz * t6 * t8 - p.i6zz * t6 * t9;
-    let t148 = t37 * t145;
-    let t149 = t47 * t146;
-    let t150 = t48 * t147;
-    let t151 = p.i6xy * t9;
-    let t152 = p.i6xz * t8;
-    let t153 = t151 + t152;
-    let t154 = p.i6yy * t9 + p.i6yz * t8;
-    let t155 = p.i6yz * t9 + p.i6zz * t8;
+    let t148 = p.i6xy * t9;
+    let t149 = p.i6xz * t8;
+    let t150 = t148 + t149;
+    let t151 = p.i6yy * t9 + p.i6yz * t8;
+    let t152 = p.i6yz * t9 + p.i6zz * t8;
+    let t153 = t37 * t145;
+    let t154 = t47 * t146;
+    let t155 = t48 * t147;
     let t156 = t7 * t145;
     let t157 = t6 * t8 * t146;
     let t158 = t6 * t9 * t147;
-    let t159 = t7 * t153;
-    let t160 = t6 * t8 * t154;
-    let t161 = t6 * t9 * t155;
+    let t159 = t7 * t150;
+    let t160 = t6 * t8 * t151;
+    let t161 = t6 * t9 * t152;
     let t162 = p.i2yz * t0 - p.i2xy * t1
         + p.m2 * (p.c2x * p.c2y * t1 - p.c2y * p.c2z * t0) + t56 + t57
         + p.m3 * (t51 * t54 + t53 * t55) + t71 + t72 + p.m4 * (t58 * t67 + t60 * t68)
         + p.m5 * (t76 * t82 + t77 * t86 + t78 * t88) + t100 + t101 + t102
-        + p.m6 * (t111 * t117 + t112 * t118 + t113 * t119) + t148 + t149 + t150;
+        + p.m6 * (t111 * t117 + t112 * t118 + t113 * t119) + t153 + t154 + t155;
     let t163 = t56 + t57 + p.m3 * (p.c3z * t51 - p.c3x * t53) + t71 + t72
         + p.m4 * (t58 * t69 + t60 * t70) + t100 + t101 + t102
-        + p.m5 * (t76 * t89 + t77 * t90 + t78 * t91) + t148 + t149 + t150
+        + p.m5 * (t76 * t89 + t77 * t90 + t78 * t91) + t153 + t154 + t155
         + p.m6 * (t111 * t122 + t112 * t127 + t113 * t132);
     let t164 = t71 + t72 + p.m4 * (p.c4z * t58 - p.c4x * t60) + t100 + t101 + t102
-        + p.m5 * (p.c5z * t6 * t76 - p.c5z * t7 * t77 + t78 * t92) + t148 + t149 + t150
+        + p.m5 * (p.c5z * t6 * t76 - p.c5z * t7 * t77 + t78 * t92) + t153 + t154 + t155
         + p.m6 * (t111 * t133 + t112 * t134 + t113 * t135);
     let t165 = t93 + t94 + t95 + p.m5 * p.c5x * t77
-        + p.m6 * (t111 * t136 + t112 * t137 + t113 * t138) + t37 * t153 + t47 * t154
-        + t48 * t155;
+        + p.m6 * (t111 * t136 + t112 * t137 + t113 * t138) + t37 * t150 + t47 * t151
+        + t48 * t152;
     let t166 = t139 + t140 + t141 + p.m6 * (p.c6y * t113 - p.c6z * t112);
     let t167 = p.i3yy + p.i4yy + p.m3 * (p.c3z * t54 - p.c3x * t55)
         + p.m4 * (t67 * t69 + t68 * t70) + t103 + t104
@@ -481,7 +481,7 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
         - p.m6 * p.c6x * p.c6y * t6 * t8 + p.m6 * p.c6x * p.c6z * t6 * t9
         + p.m6 * p.c6y * p.c6y * t7 + p.m6 * p.c6z * p.c6z * t7;
     let t176 = p.m6 * p.c6y * p.c6y;
-    let t177 = t151 + t152 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
+    let t177 = t148 + t149 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
         - p.m6 * p.c6x * p.c6y * t9 - p.m6 * p.c6x * p.c6z * t8;
     [
         [
@@ -2150,38 +2150,38 @@ pub fn state_matrices(
     let t298 = p.i6xy * t7 + p.i6yy * t6 * t8 - t297;
     let t299 = p.i6yz * t6 * t8;
     let t300 = p.i6xz * t7 + t299 - p.i6zz * t6 * t9;
-    let t301 = t66 * t296;
-    let t302 = t126 * t298;
-    let t303 = t127 * t300;
-    let t304 = p.i6xy * t9;
-    let t305 = p.i6xz * t8;
-    let t306 = t304 + t305;
-    let t307 = p.i6yz * t8;
-    let t308 = p.i6yy * t9 + t307;
-    let t309 = p.i6yz * t9;
-    let t310 = t309 + p.i6zz * t8;
+    let t301 = p.i6xy * t9;
+    let t302 = p.i6xz * t8;
+    let t303 = t301 + t302;
+    let t304 = p.i6yz * t8;
+    let t305 = p.i6yy * t9 + t304;
+    let t306 = p.i6yz * t9;
+    let t307 = t306 + p.i6zz * t8;
+    let t308 = t66 * t296;
+    let t309 = t126 * t298;
+    let t310 = t127 * t300;
     let t311 = t7 * t296;
     let t312 = t6 * t8 * t298;
     let t313 = t6 * t9 * t300;
-    let t314 = t7 * t306;
-    let t315 = t6 * t8 * t308;
-    let t316 = t6 * t9 * t310;
+    let t314 = t7 * t303;
+    let t315 = t6 * t8 * t305;
+    let t316 = t6 * t9 * t307;
     let t317 = p.i2yz * t0 - p.i2xy * t1
         + p.m2 * (p.c2x * p.c2y * t1 - p.c2y * p.c2z * t0) + t146 + t147
         + p.m3 * (t138 * t143 + t142 * t144) + t178 + t179
         + p.m4 * (t154 * t171 + t160 * t172)
         + p.m5 * (t187 * t203 + t188 * t207 + t189 * t209) + t228 + t229 + t230
-        + p.m6 * (t242 * t252 + t244 * t254 + t245 * t256) + t301 + t302 + t303;
+        + p.m6 * (t242 * t252 + t244 * t254 + t245 * t256) + t308 + t309 + t310;
     let t318 = t146 + t147 + p.m3 * (p.c3z * t138 - p.c3x * t142) + t178 + t179
         + p.m4 * (t154 * t175 + t160 * t176) + t228 + t229 + t230
-        + p.m5 * (t187 * t210 + t188 * t211 + t189 * t212) + t301 + t302 + t303
+        + p.m5 * (t187 * t210 + t188 * t211 + t189 * t212) + t308 + t309 + t310
         + p.m6 * (t242 * t259 + t244 * t268 + t245 * t277);
     let t319 = t178 + t179 + p.m4 * (p.c4z * t154 - p.c4x * t160) + t228 + t229 + t230
-        + p.m5 * (p.c5z * t6 * t187 - p.c5z * t7 * t188 + t189 * t213) + t301 + t302
-        + t303 + p.m6 * (t242 * t278 + t244 * t279 + t245 * t280);
+        + p.m5 * (p.c5z * t6 * t187 - p.c5z * t7 * t188 + t189 * t213) + t308 + t309
+        + t310 + p.m6 * (t242 * t278 + t244 * t279 + t245 * t280);
     let t320 = t217 + t218 + t219 + p.m5 * p.c5x * t188
-        + p.m6 * (t242 * t281 + t244 * t284 + t245 * t285) + t66 * t306 + t126 * t308
-        + t127 * t310;
+        + p.m6 * (t242 * t281 + t244 * t284 + t245 * t285) + t66 * t303 + t126 * t305
+        + t127 * t307;
     let t321 = t286 + t287 + t288 + p.m6 * (p.c6y * t245 - p.c6z * t244);
     let t322 = p.m6 * p.c6y * p.c6y;
     let t323 = p.m2 * t133 * (p.c2z * t0 - p.c2x * t1);
@@ -2572,9 +2572,9 @@ pub fn state_matrices(
         * (t637 + t278 * t501 + t279 * t502 + t244 * t651 + t280 * t503 + t245 * t652);
     let t654 = p.m5 * p.c5x * t374;
     let t655 = p.m6 * (t281 * t400 + t284 * t406 + t285 * t409);
-    let t656 = t306 * t370;
-    let t657 = t308 * t388;
-    let t658 = t310 * t392;
+    let t656 = t303 * t370;
+    let t657 = t305 * t388;
+    let t658 = t307 * t392;
     let t659 = p.m5 * p.c5x * t430;
     let t660 = p.m6 * (t281 * t437 + t284 * t439 + t285 * t440);
     let t661 = p.m5 * p.c5x * t449;
@@ -2588,11 +2588,11 @@ pub fn state_matrices(
     let t667 = p.i6xz * t9;
     let t668 = t666 - t667;
     let t669 = t66 * t668;
-    let t670 = t127 * t308;
-    let t671 = p.i6yy * t8 - t309;
+    let t670 = t127 * t305;
+    let t671 = p.i6yy * t8 - t306;
     let t672 = t126 * t671;
-    let t673 = t310 * t499;
-    let t674 = t307 - p.i6zz * t9;
+    let t673 = t307 * t499;
+    let t674 = t304 - p.i6zz * t9;
     let t675 = t127 * t674;
     let t676 = p.m6 * (p.c6y * t409 - p.c6z * t406);
     let t677 = p.m6 * (p.c6y * t440 - p.c6z * t439);
@@ -2654,16 +2654,16 @@ pub fn state_matrices(
     let t722 = p.m6 * (t281 * t541 + t284 * t545 + t285 * t546);
     let t723 = p.m5 * p.c5x * t550;
     let t724 = p.m6 * (t281 * t556 + t284 * t558 + t285 * t559);
-    let t725 = t6 * t306;
-    let t726 = t7 * t8 * t308;
-    let t727 = t7 * t9 * t310;
+    let t725 = t6 * t303;
+    let t726 = t7 * t8 * t305;
+    let t727 = t7 * t9 * t307;
     let t728 = p.m6
         * (t281 * t595 + t252 * t663 + t284 * t596 + t254 * t285 + t285 * t597
             + t256 * t664);
     let t729 = t7 * t668;
-    let t730 = t6 * t9 * t308;
+    let t730 = t6 * t9 * t305;
     let t731 = t6 * t8 * t671;
-    let t732 = t6 * t8 * t310;
+    let t732 = t6 * t8 * t307;
     let t733 = t6 * t9 * t674;
     let t734 = p.m6 * (p.c6y * t546 - p.c6z * t545);
     let t735 = p.m6 * (p.c6y * t559 - p.c6z * t558);
@@ -2778,8 +2778,8 @@ pub fn state_matrices(
     let t791 = dq1 * t775 + dq2 * t780 + dq3 * t784 + dq4 * t787
         + dq5
             * (t471 + t472 + p.m5 * p.c5x * t464
-                + p.m6 * (t281 * t484 + t284 * t487 + t285 * t488) + t67 * t306
-                + t308 * t474 + t310 * t478) + dq6 * t790;
+                + p.m6 * (t281 * t484 + t284 * t487 + t285 * t488) + t67 * t303
+                + t305 * t474 + t307 * t478) + dq6 * t790;
     let t792 = dq1 * t776 + dq2 * t781 + dq3 * t785 + dq4 * t788 + dq5 * t790
         + dq6 * (t505 + t506 + p.m6 * (p.c6y * t503 - p.c6z * t502));
     let t793 = 0.5 * t526 + 0.5 * t529 + 0.5 * t532 + 0.5 * t547 - 0.5 * t609
@@ -3101,7 +3101,7 @@ pub fn state_matrices(
         - t883 * t884 * t884 * t887 * t887 - t889 * t890 * t890 * t892 * t892
         - t894 * t895 * t895 * t896 * t896;
     let t899 = 1.0 / t898;
-    let t900 = t304 + t305 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
+    let t900 = t301 + t302 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
         - p.m6 * p.c6x * p.c6y * t9 - p.m6 * p.c6x * p.c6z * t8
         - t320 * t321 * t881 * t882 * t882 - t883 * t884 * t884 * t887 * t888
         - t889 * t890 * t890 * t892 * t893 - t894 * t895 * t895 * t896 * t897;
@@ -3614,38 +3614,38 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t300 = p.i6xy * t7 + p.i6yy * t6 * t8 - t299;
     let t301 = p.i6yz * t6 * t8;
     let t302 = p.i6xz * t7 + t301 - p.i6zz * t6 * t9;
-    let t303 = t66 * t298;
-    let t304 = t126 * t300;
-    let t305 = t127 * t302;
-    let t306 = p.i6xy * t9;
-    let t307 = p.i6xz * t8;
-    let t308 = t306 + t307;
-    let t309 = p.i6yz * t8;
-    let t310 = p.i6yy * t9 + t309;
-    let t311 = p.i6yz * t9;
-    let t312 = t311 + p.i6zz * t8;
+    let t303 = p.i6xy * t9;
+    let t304 = p.i6xz * t8;
+    let t305 = t303 + t304;
+    let t306 = p.i6yz * t8;
+    let t307 = p.i6yy * t9 + t306;
+    let t308 = p.i6yz * t9;
+    let t309 = t308 + p.i6zz * t8;
+    let t310 = t66 * t298;
+    let t311 = t126 * t300;
+    let t312 = t127 * t302;
     let t313 = t7 * t298;
     let t314 = t6 * t8 * t300;
     let t315 = t6 * t9 * t302;
-    let t316 = t7 * t308;
-    let t317 = t6 * t8 * t310;
-    let t318 = t6 * t9 * t312;
+    let t316 = t7 * t305;
+    let t317 = t6 * t8 * t307;
+    let t318 = t6 * t9 * t309;
     let t319 = p.i2yz * t0 - p.i2xy * t1
         + p.m2 * (p.c2x * p.c2y * t1 - p.c2y * p.c2z * t0) + t148 + t149
         + p.m3 * (t140 * t145 + t144 * t146) + t180 + t181
         + p.m4 * (t156 * t173 + t162 * t174)
         + p.m5 * (t189 * t205 + t190 * t209 + t191 * t211) + t230 + t231 + t232
-        + p.m6 * (t244 * t254 + t246 * t256 + t247 * t258) + t303 + t304 + t305;
+        + p.m6 * (t244 * t254 + t246 * t256 + t247 * t258) + t310 + t311 + t312;
     let t320 = t148 + t149 + p.m3 * (p.c3z * t140 - p.c3x * t144) + t180 + t181
         + p.m4 * (t156 * t177 + t162 * t178) + t230 + t231 + t232
-        + p.m5 * (t189 * t212 + t190 * t213 + t191 * t214) + t303 + t304 + t305
+        + p.m5 * (t189 * t212 + t190 * t213 + t191 * t214) + t310 + t311 + t312
         + p.m6 * (t244 * t261 + t246 * t270 + t247 * t279);
     let t321 = t180 + t181 + p.m4 * (p.c4z * t156 - p.c4x * t162) + t230 + t231 + t232
-        + p.m5 * (p.c5z * t6 * t189 - p.c5z * t7 * t190 + t191 * t215) + t303 + t304
-        + t305 + p.m6 * (t244 * t280 + t246 * t281 + t247 * t282);
+        + p.m5 * (p.c5z * t6 * t189 - p.c5z * t7 * t190 + t191 * t215) + t310 + t311
+        + t312 + p.m6 * (t244 * t280 + t246 * t281 + t247 * t282);
     let t322 = t219 + t220 + t221 + p.m5 * p.c5x * t190
-        + p.m6 * (t244 * t283 + t246 * t286 + t247 * t287) + t66 * t308 + t126 * t310
-        + t127 * t312;
+        + p.m6 * (t244 * t283 + t246 * t286 + t247 * t287) + t66 * t305 + t126 * t307
+        + t127 * t309;
     let t323 = t288 + t289 + t290 + p.m6 * (p.c6y * t247 - p.c6z * t246);
     let t324 = p.m6 * p.c6y * p.c6y;
     let t325 = p.m2 * t135 * (p.c2z * t0 - p.c2x * t1);
@@ -4039,9 +4039,9 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         * (t643 + t280 * t507 + t281 * t508 + t246 * t657 + t282 * t509 + t247 * t658);
     let t660 = p.m5 * p.c5x * t376;
     let t661 = p.m6 * (t283 * t402 + t286 * t408 + t287 * t411);
-    let t662 = t308 * t372;
-    let t663 = t310 * t390;
-    let t664 = t312 * t394;
+    let t662 = t305 * t372;
+    let t663 = t307 * t390;
+    let t664 = t309 * t394;
     let t665 = p.m5 * p.c5x * t432;
     let t666 = p.m6 * (t283 * t439 + t286 * t441 + t287 * t442);
     let t667 = p.m5 * p.c5x * t451;
@@ -4055,11 +4055,11 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t673 = p.i6xz * t9;
     let t674 = t672 - t673;
     let t675 = t66 * t674;
-    let t676 = t127 * t310;
-    let t677 = p.i6yy * t8 - t311;
+    let t676 = t127 * t307;
+    let t677 = p.i6yy * t8 - t308;
     let t678 = t126 * t677;
-    let t679 = t312 * t505;
-    let t680 = t309 - p.i6zz * t9;
+    let t679 = t309 * t505;
+    let t680 = t306 - p.i6zz * t9;
     let t681 = t127 * t680;
     let t682 = p.m6 * (p.c6y * t411 - p.c6z * t408);
     let t683 = p.m6 * (p.c6y * t442 - p.c6z * t441);
@@ -4121,16 +4121,16 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t728 = p.m6 * (t283 * t547 + t286 * t551 + t287 * t552);
     let t729 = p.m5 * p.c5x * t556;
     let t730 = p.m6 * (t283 * t562 + t286 * t564 + t287 * t565);
-    let t731 = t6 * t308;
-    let t732 = t7 * t8 * t310;
-    let t733 = t7 * t9 * t312;
+    let t731 = t6 * t305;
+    let t732 = t7 * t8 * t307;
+    let t733 = t7 * t9 * t309;
     let t734 = p.m6
         * (t283 * t601 + t254 * t669 + t286 * t602 + t256 * t287 + t287 * t603
             + t258 * t670);
     let t735 = t7 * t674;
-    let t736 = t6 * t9 * t310;
+    let t736 = t6 * t9 * t307;
     let t737 = t6 * t8 * t677;
-    let t738 = t6 * t8 * t312;
+    let t738 = t6 * t8 * t309;
     let t739 = t6 * t9 * t680;
     let t740 = p.m6 * (p.c6y * t552 - p.c6z * t551);
     let t741 = p.m6 * (p.c6y * t565 - p.c6z * t564);
@@ -4441,7 +4441,7 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         - t864 * t865 * t865 * t868 * t868 - t870 * t871 * t871 * t873 * t873
         - t875 * t876 * t876 * t877 * t877;
     let t880 = 1.0 / t879;
-    let t881 = t306 + t307 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
+    let t881 = t303 + t304 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
         - p.m6 * p.c6x * p.c6y * t9 - p.m6 * p.c6x * p.c6z * t8
         - t322 * t323 * t862 * t863 * t863 - t864 * t865 * t865 * t868 * t869
         - t870 * t871 * t871 * t873 * t874 - t875 * t876 * t876 * t877 * t878;
@@ -4516,8 +4516,8 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
             * (dq1 * t781 + dq2 * t785 + dq3 * t788 + dq4 * t790
                 + dq5
                     * (t473 + t474 + p.m5 * p.c5x * t466
-                        + p.m6 * (t283 * t490 + t286 * t493 + t287 * t494) + t67 * t308
-                        + t310 * t476 + t312 * t480) + dq6 * t792)
+                        + p.m6 * (t283 * t490 + t286 * t493 + t287 * t494) + t67 * t305
+                        + t307 * t476 + t309 * t480) + dq6 * t792)
         - dq6
             * (dq1 * t782 + dq2 * t786 + dq3 * t789 + dq4 * t791 + dq5 * t792
                 + dq6 * (t511 + t512 + p.m6 * (p.c6y * t509 - p.c6z * t508)));
@@ -5120,38 +5120,38 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t298 = p.i6xy * t7 + p.i6yy * t6 * t8 - t297;
     let t299 = p.i6yz * t6 * t8;
     let t300 = p.i6xz * t7 + t299 - p.i6zz * t6 * t9;
-    let t301 = t66 * t296;
-    let t302 = t126 * t298;
-    let t303 = t127 * t300;
-    let t304 = p.i6xy * t9;
-    let t305 = p.i6xz * t8;
-    let t306 = t304 + t305;
-    let t307 = p.i6yz * t8;
-    let t308 = p.i6yy * t9 + t307;
-    let t309 = p.i6yz * t9;
-    let t310 = t309 + p.i6zz * t8;
+    let t301 = p.i6xy * t9;
+    let t302 = p.i6xz * t8;
+    let t303 = t301 + t302;
+    let t304 = p.i6yz * t8;
+    let t305 = p.i6yy * t9 + t304;
+    let t306 = p.i6yz * t9;
+    let t307 = t306 + p.i6zz * t8;
+    let t308 = t66 * t296;
+    let t309 = t126 * t298;
+    let t310 = t127 * t300;
     let t311 = t7 * t296;
     let t312 = t6 * t8 * t298;
     let t313 = t6 * t9 * t300;
-    let t314 = t7 * t306;
-    let t315 = t6 * t8 * t308;
-    let t316 = t6 * t9 * t310;
+    let t314 = t7 * t303;
+    let t315 = t6 * t8 * t305;
+    let t316 = t6 * t9 * t307;
     let t317 = p.i2yz * t0 - p.i2xy * t1
         + p.m2 * (p.c2x * p.c2y * t1 - p.c2y * p.c2z * t0) + t146 + t147
         + p.m3 * (t138 * t143 + t142 * t144) + t178 + t179
         + p.m4 * (t154 * t171 + t160 * t172)
         + p.m5 * (t187 * t203 + t188 * t207 + t189 * t209) + t228 + t229 + t230
-        + p.m6 * (t242 * t252 + t244 * t254 + t245 * t256) + t301 + t302 + t303;
+        + p.m6 * (t242 * t252 + t244 * t254 + t245 * t256) + t308 + t309 + t310;
     let t318 = t146 + t147 + p.m3 * (p.c3z * t138 - p.c3x * t142) + t178 + t179
         + p.m4 * (t154 * t175 + t160 * t176) + t228 + t229 + t230
-        + p.m5 * (t187 * t210 + t188 * t211 + t189 * t212) + t301 + t302 + t303
+        + p.m5 * (t187 * t210 + t188 * t211 + t189 * t212) + t308 + t309 + t310
         + p.m6 * (t242 * t259 + t244 * t268 + t245 * t277);
     let t319 = t178 + t179 + p.m4 * (p.c4z * t154 - p.c4x * t160) + t228 + t229 + t230
-        + p.m5 * (p.c5z * t6 * t187 - p.c5z * t7 * t188 + t189 * t213) + t301 + t302
-        + t303 + p.m6 * (t242 * t278 + t244 * t279 + t245 * t280);
+        + p.m5 * (p.c5z * t6 * t187 - p.c5z * t7 * t188 + t189 * t213) + t308 + t309
+        + t310 + p.m6 * (t242 * t278 + t244 * t279 + t245 * t280);
     let t320 = t217 + t218 + t219 + p.m5 * p.c5x * t188
-        + p.m6 * (t242 * t281 + t244 * t284 + t245 * t285) + t66 * t306 + t126 * t308
-        + t127 * t310;
+        + p.m6 * (t242 * t281 + t244 * t284 + t245 * t285) + t66 * t303 + t126 * t305
+        + t127 * t307;
     let t321 = t286 + t287 + t288 + p.m6 * (p.c6y * t245 - p.c6z * t244);
     let t322 = p.m6 * p.c6y * p.c6y;
     let t323 = p.m2 * t133 * (p.c2z * t0 - p.c2x * t1);
@@ -5542,9 +5542,9 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         * (t637 + t278 * t501 + t279 * t502 + t244 * t651 + t280 * t503 + t245 * t652);
     let t654 = p.m5 * p.c5x * t374;
     let t655 = p.m6 * (t281 * t400 + t284 * t406 + t285 * t409);
-    let t656 = t306 * t370;
-    let t657 = t308 * t388;
-    let t658 = t310 * t392;
+    let t656 = t303 * t370;
+    let t657 = t305 * t388;
+    let t658 = t307 * t392;
     let t659 = p.m5 * p.c5x * t430;
     let t660 = p.m6 * (t281 * t437 + t284 * t439 + t285 * t440);
     let t661 = p.m5 * p.c5x * t449;
@@ -5558,11 +5558,11 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t667 = p.i6xz * t9;
     let t668 = t666 - t667;
     let t669 = t66 * t668;
-    let t670 = t127 * t308;
-    let t671 = p.i6yy * t8 - t309;
+    let t670 = t127 * t305;
+    let t671 = p.i6yy * t8 - t306;
     let t672 = t126 * t671;
-    let t673 = t310 * t499;
-    let t674 = t307 - p.i6zz * t9;
+    let t673 = t307 * t499;
+    let t674 = t304 - p.i6zz * t9;
     let t675 = t127 * t674;
     let t676 = p.m6 * (p.c6y * t409 - p.c6z * t406);
     let t677 = p.m6 * (p.c6y * t440 - p.c6z * t439);
@@ -5624,16 +5624,16 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t722 = p.m6 * (t281 * t541 + t284 * t545 + t285 * t546);
     let t723 = p.m5 * p.c5x * t550;
     let t724 = p.m6 * (t281 * t556 + t284 * t558 + t285 * t559);
-    let t725 = t6 * t306;
-    let t726 = t7 * t8 * t308;
-    let t727 = t7 * t9 * t310;
+    let t725 = t6 * t303;
+    let t726 = t7 * t8 * t305;
+    let t727 = t7 * t9 * t307;
     let t728 = p.m6
         * (t281 * t595 + t252 * t663 + t284 * t596 + t254 * t285 + t285 * t597
             + t256 * t664);
     let t729 = t7 * t668;
-    let t730 = t6 * t9 * t308;
+    let t730 = t6 * t9 * t305;
     let t731 = t6 * t8 * t671;
-    let t732 = t6 * t8 * t310;
+    let t732 = t6 * t8 * t307;
     let t733 = t6 * t9 * t674;
     let t734 = p.m6 * (p.c6y * t546 - p.c6z * t545);
     let t735 = p.m6 * (p.c6y * t559 - p.c6z * t558);
@@ -5748,8 +5748,8 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t791 = dq1 * t775 + dq2 * t780 + dq3 * t784 + dq4 * t787
         + dq5
             * (t471 + t472 + p.m5 * p.c5x * t464
-                + p.m6 * (t281 * t484 + t284 * t487 + t285 * t488) + t67 * t306
-                + t308 * t474 + t310 * t478) + dq6 * t790;
+                + p.m6 * (t281 * t484 + t284 * t487 + t285 * t488) + t67 * t303
+                + t305 * t474 + t307 * t478) + dq6 * t790;
     let t792 = dq1 * t776 + dq2 * t781 + dq3 * t785 + dq4 * t788 + dq5 * t790
         + dq6 * (t505 + t506 + p.m6 * (p.c6y * t503 - p.c6z * t502));
     let t793 = 0.5 * t526 + 0.5 * t529 + 0.5 * t532 + 0.5 * t547 - 0.5 * t609
@@ -6071,7 +6071,7 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         - t883 * t884 * t884 * t887 * t887 - t889 * t890 * t890 * t892 * t892
         - t894 * t895 * t895 * t896 * t896;
     let t899 = 1.0 / t898;
-    let t900 = t304 + t305 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
+    let t900 = t301 + t302 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
         - p.m6 * p.c6x * p.c6y * t9 - p.m6 * p.c6x * p.c6z * t8
         - t320 * t321 * t881 * t882 * t882 - t883 * t884 * t884 * t887 * t888
         - t889 * t890 * t890 * t892 * t893 - t894 * t895 * t895 * t896 * t897;
@@ -6914,35 +6914,35 @@ pub fn control(
     let t177 = t174 + t175 - t176;
     let t178 = p.i6xy * t7 + p.i6yy * t6 * t8 - p.i6yz * t6 * t9;
     let t179 = p.i6xz * t7 + p.i6yz * t6 * t8 - p.i6zz * t6 * t9;
-    let t180 = t47 * t177;
-    let t181 = t77 * t178;
-    let t182 = t78 * t179;
-    let t183 = p.i6xy * t9;
-    let t184 = p.i6xz * t8;
-    let t185 = t183 + t184;
-    let t186 = p.i6yy * t9 + p.i6yz * t8;
-    let t187 = p.i6yz * t9 + p.i6zz * t8;
+    let t180 = p.i6xy * t9;
+    let t181 = p.i6xz * t8;
+    let t182 = t180 + t181;
+    let t183 = p.i6yy * t9 + p.i6yz * t8;
+    let t184 = p.i6yz * t9 + p.i6zz * t8;
+    let t185 = t47 * t177;
+    let t186 = t77 * t178;
+    let t187 = t78 * t179;
     let t188 = t7 * t177;
     let t189 = t6 * t8 * t178;
     let t190 = t6 * t9 * t179;
-    let t191 = t7 * t185;
-    let t192 = t6 * t8 * t186;
-    let t193 = t6 * t9 * t187;
+    let t191 = t7 * t182;
+    let t192 = t6 * t8 * t183;
+    let t193 = t6 * t9 * t184;
     let t194 = p.i2yz * t0 - p.i2xy * t1
         + p.m2 * (p.c2x * p.c2y * t1 - p.c2y * p.c2z * t0) + t88 + t89
         + p.m3 * (t83 * t86 + t85 * t87) + t103 + t104 + p.m4 * (t90 * t99 + t92 * t100)
         + p.m5 * (t108 * t114 + t109 * t118 + t110 * t120) + t132 + t133 + t134
-        + p.m6 * (t143 * t149 + t144 * t150 + t145 * t151) + t180 + t181 + t182;
+        + p.m6 * (t143 * t149 + t144 * t150 + t145 * t151) + t185 + t186 + t187;
     let t195 = t88 + t89 + p.m3 * (p.c3z * t83 - p.c3x * t85) + t103 + t104
         + p.m4 * (t90 * t101 + t92 * t102) + t132 + t133 + t134
-        + p.m5 * (t108 * t121 + t109 * t122 + t110 * t123) + t180 + t181 + t182
+        + p.m5 * (t108 * t121 + t109 * t122 + t110 * t123) + t185 + t186 + t187
         + p.m6 * (t143 * t154 + t144 * t159 + t145 * t164);
     let t196 = t103 + t104 + p.m4 * (p.c4z * t90 - p.c4x * t92) + t132 + t133 + t134
-        + p.m5 * (p.c5z * t6 * t108 - p.c5z * t7 * t109 + t110 * t124) + t180 + t181
-        + t182 + p.m6 * (t143 * t165 + t144 * t166 + t145 * t167);
+        + p.m5 * (p.c5z * t6 * t108 - p.c5z * t7 * t109 + t110 * t124) + t185 + t186
+        + t187 + p.m6 * (t143 * t165 + t144 * t166 + t145 * t167);
     let t197 = t125 + t126 + t127 + p.m5 * p.c5x * t109
-        + p.m6 * (t143 * t168 + t144 * t169 + t145 * t170) + t47 * t185 + t77 * t186
-        + t78 * t187;
+        + p.m6 * (t143 * t168 + t144 * t169 + t145 * t170) + t47 * t182 + t77 * t183
+        + t78 * t184;
     let t198 = t171 + t172 + t173 + p.m6 * (p.c6y * t145 - p.c6z * t144);
     let t199 = p.m6 * p.c6y * p.c6y;
     let t200 = t38 - t37 + t39 + t40;
@@ -7028,7 +7028,7 @@ pub fn control(
         - t212 * t213 * t213 * t216 * t216 - t218 * t219 * t219 * t221 * t221
         - t223 * t224 * t224 * t225 * t225;
     let t228 = 1.0 / t227;
-    let t229 = t183 + t184 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
+    let t229 = t180 + t181 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
         - p.m6 * p.c6x * p.c6y * t9 - p.m6 * p.c6x * p.c6z * t8
         - t197 * t198 * t210 * t211 * t211 - t212 * t213 * t213 * t216 * t217
         - t218 * t219 * t219 * t221 * t222 - t223 * t224 * t224 * t225 * t226;

@@ -447,21 +447,27 @@ pub fn derive<L: Lower>(low: &mut L, def: &KinDef) -> Result<Derived, Errors> {
                 jw.push(None);
             }
         }
+        // Iₖ Jωₖ[:, j], once per column
+        let iw: Vec<Option<Vec3>> = jw
+            .iter()
+            .map(|w| {
+                w.map(|w| {
+                    let mut out = [zero; 3];
+                    for a in 0..3 {
+                        let terms: Vec<Id> =
+                            (0..3).map(|b| d.ctx().mul2(inertia[a][b], w[b])).collect();
+                        out[a] = d.ctx().add(&terms);
+                    }
+                    out
+                })
+            })
+            .collect();
         for i in 0..k {
             for j in i..k {
                 let vv = d.dot(&jv[i], &jv[j]);
                 let mut t = vec![d.ctx().mul2(m, vv)];
-                if let (Some(wi), Some(wj)) = (jw[i], jw[j]) {
-                    let iw: Vec3 = {
-                        let mut out = [zero; 3];
-                        for a in 0..3 {
-                            let terms: Vec<Id> =
-                                (0..3).map(|b| d.ctx().mul2(inertia[a][b], wj[b])).collect();
-                            out[a] = d.ctx().add(&terms);
-                        }
-                        out
-                    };
-                    t.push(d.dot(&wi, &iw));
+                if let (Some(wi), Some(iwj)) = (jw[i], iw[j]) {
+                    t.push(d.dot(&wi, &iwj));
                 }
                 mass_terms[i][j].extend(t);
             }
