@@ -81,33 +81,27 @@ pub fn state_matrices(
     let dq2 = x[3];
     let t0 = p.m2 * p.l2 * p.l2;
     let t1 = p.m2 * p.l1 * p.l2 * q2.cos();
-    let t2 = t0 + t1;
-    let t3 = q2.sin();
-    let t4 = -dq2 * p.m2 * p.l1 * p.l2 * t3 - dq1 * p.m2 * p.l1 * p.l2 * t3;
+    let t2 = q2.sin();
+    let t3 = dq2 * p.m2 * p.l1 * p.l2 * t2;
+    let t4 = dq1 * p.m2 * p.l1 * p.l2 * t2;
     let t5 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t1;
     let t6 = 1.0 / t5;
-    let t7 = 1.0 / (t0 - t2 * t2 * t5 * t6 * t6);
-    let t8 = -t2 * t6;
-    let t9 = t6 + t7 * t8 * t8;
-    let t10 = t7 * t8;
+    let t7 = (t0 + t1) * t6;
+    let t8 = 1.0 / (t0 - t5 * t7 * t7);
+    let t9 = -t7;
+    let t10 = t8 * t9;
+    let t11 = -t3;
+    let t12 = t8 * (t4 - t7 * t11);
+    let t13 = -t3 - t4;
+    let t14 = t8 * (-t7 * t13);
     (
         [
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
-            [
-                0.0,
-                0.0,
-                dq2 * p.m2 * p.l1 * p.l2 * t3 * t9 - dq1 * p.m2 * p.l1 * p.l2 * t3 * t10,
-                -t4 * t9,
-            ],
-            [
-                0.0,
-                0.0,
-                dq2 * p.m2 * p.l1 * p.l2 * t3 * t10 - dq1 * p.m2 * p.l1 * p.l2 * t3 * t7,
-                -t4 * t10,
-            ],
+            [0.0, 0.0, -(t6 * t11 - t7 * t12), -(t6 * t13 - t7 * t14)],
+            [0.0, 0.0, -t12, -t14],
         ],
-        [[0.0, 0.0], [0.0, 0.0], [t9, t10], [t10, t7]],
+        [[0.0, 0.0], [0.0, 0.0], [t6 + t8 * t9 * t9, t10], [t10, t8]],
     )
 }
 /// The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7.
@@ -119,19 +113,16 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t0 = p.m1 + p.m2;
     let t1 = p.m2 * p.l2 * p.l2;
     let t2 = p.m2 * p.l1 * p.l2 * q2.cos();
-    let t3 = t1 + t2;
-    let t4 = q2.sin();
-    let t5 = p.m2 * p.l2 * p.g * (q1 + q2).cos();
-    let t6 = p.l1 * p.l1 * t0 + t1 + 2.0 * t2;
-    let t7 = 1.0 / t6;
-    let t8 = 1.0 / (t1 - t3 * t3 * t6 * t7 * t7);
-    let t9 = -t3 * t7;
-    let t10 = t8 * t9;
-    let t11 = u[0] - p.l1 * p.g * t0 * q1.cos() - t5
-        + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t4
-        - dq2 * (-dq2 * p.m2 * p.l1 * p.l2 * t4 - dq1 * p.m2 * p.l1 * p.l2 * t4);
-    let t12 = u[1] - t5 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t4;
-    [dq1, dq2, (t7 + t8 * t9 * t9) * t11 + t10 * t12, t10 * t11 + t8 * t12]
+    let t3 = q2.sin();
+    let t4 = p.m2 * p.l2 * p.g * (q1 + q2).cos();
+    let t5 = p.l1 * p.l1 * t0 + t1 + 2.0 * t2;
+    let t6 = 1.0 / t5;
+    let t7 = (t1 + t2) * t6;
+    let t8 = u[0] - p.l1 * p.g * t0 * q1.cos() - t4 + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t3
+        - dq2 * (-dq2 * p.m2 * p.l1 * p.l2 * t3 - dq1 * p.m2 * p.l1 * p.l2 * t3);
+    let t9 = (1.0 / (t1 - t5 * t7 * t7))
+        * (u[1] - t4 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t3 - t7 * t8);
+    [dq1, dq2, t6 * t8 - t7 * t9, t9]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
 ///
@@ -152,45 +143,50 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let s44 = s[9];
     let t0 = p.m2 * p.l2 * p.l2;
     let t1 = p.m2 * p.l1 * p.l2 * q2.cos();
-    let t2 = t0 + t1;
-    let t3 = q2.sin();
-    let t4 = -dq2 * p.m2 * p.l1 * p.l2 * t3 - dq1 * p.m2 * p.l1 * p.l2 * t3;
+    let t2 = q2.sin();
+    let t3 = dq2 * p.m2 * p.l1 * p.l2 * t2;
+    let t4 = dq1 * p.m2 * p.l1 * p.l2 * t2;
     let t5 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t1;
     let t6 = 1.0 / t5;
-    let t7 = 1.0 / (t0 - t2 * t2 * t5 * t6 * t6);
-    let t8 = -t2 * t6;
-    let t9 = t6 + t7 * t8 * t8;
-    let t10 = t7 * t8;
-    let t11 = 1.0 / p.r_weight[0];
-    let t12 = 1.0 / p.r_weight[1];
-    let t13 = dq2 * p.m2 * p.l1 * p.l2 * t3 * t9 - dq1 * p.m2 * p.l1 * p.l2 * t3 * t10;
-    let t14 = -t4 * t9;
-    let t15 = dq2 * p.m2 * p.l1 * p.l2 * t3 * t10 - dq1 * p.m2 * p.l1 * p.l2 * t3 * t7;
-    let t16 = -t4 * t10;
-    let t17 = t9 * t9 * t11 + t10 * t10 * t12;
-    let t18 = t9 * t10 * t11 + t7 * t10 * t12;
-    let t19 = t10 * t10 * t11 + t7 * t7 * t12;
-    let t20 = s23 * t17 + s24 * t18;
-    let t21 = s23 * t18 + s24 * t19;
-    let t22 = s34 * t18;
-    let t23 = s33 * t17 + t22;
-    let t24 = s33 * t18 + s34 * t19;
-    let t25 = s34 * t17 + s44 * t18;
-    let t26 = t22 + s44 * t19;
+    let t7 = (t0 + t1) * t6;
+    let t8 = 1.0 / (t0 - t5 * t7 * t7);
+    let t9 = -t7;
+    let t10 = t6 + t8 * t9 * t9;
+    let t11 = t8 * t9;
+    let t12 = 1.0 / p.r_weight[0];
+    let t13 = 1.0 / p.r_weight[1];
+    let t14 = -t3;
+    let t15 = t8 * (t4 - t7 * t14);
+    let t16 = -t3 - t4;
+    let t17 = t8 * (-t7 * t16);
+    let t18 = -(t6 * t14 - t7 * t15);
+    let t19 = -(t6 * t16 - t7 * t17);
+    let t20 = -t15;
+    let t21 = -t17;
+    let t22 = t10 * t10 * t12 + t11 * t11 * t13;
+    let t23 = t10 * t11 * t12 + t8 * t11 * t13;
+    let t24 = t11 * t11 * t12 + t8 * t8 * t13;
+    let t25 = s23 * t22 + s24 * t23;
+    let t26 = s23 * t23 + s24 * t24;
+    let t27 = s34 * t23;
+    let t28 = s33 * t22 + t27;
+    let t29 = s33 * t23 + s34 * t24;
+    let t30 = s34 * t22 + s44 * t23;
+    let t31 = t27 + s44 * t24;
     [
-        s13 * (s13 * t17 + s14 * t18) - p.q_weight[0] + s14 * (s13 * t18 + s14 * t19),
-        s13 * t20 + s14 * t21,
-        s13 * t23 - s11 - s13 * t13 - s14 * t15 + s14 * t24,
-        s13 * t25 - s12 - s13 * t14 - s14 * t16 + s14 * t26,
-        s23 * t20 - p.q_weight[1] + s24 * t21,
-        s23 * t23 - s12 - s23 * t13 - s24 * t15 + s24 * t24,
-        s23 * t25 - s22 - s23 * t14 - s24 * t16 + s24 * t26,
-        s33 * t23 - 2.0 * s13 - p.q_weight[2] - 2.0 * s33 * t13 - 2.0 * s34 * t15
-            + s34 * t24,
-        s33 * t25 - s14 - s23 - s33 * t14 - s34 * t16 - s34 * t13 - s44 * t15
-            + s34 * t26,
-        s34 * t25 - 2.0 * s24 - p.q_weight[3] - 2.0 * s34 * t14 - 2.0 * s44 * t16
-            + s44 * t26,
+        s13 * (s13 * t22 + s14 * t23) - p.q_weight[0] + s14 * (s13 * t23 + s14 * t24),
+        s13 * t25 + s14 * t26,
+        s13 * t28 - s11 - s13 * t18 - s14 * t20 + s14 * t29,
+        s13 * t30 - s12 - s13 * t19 - s14 * t21 + s14 * t31,
+        s23 * t25 - p.q_weight[1] + s24 * t26,
+        s23 * t28 - s12 - s23 * t18 - s24 * t20 + s24 * t29,
+        s23 * t30 - s22 - s23 * t19 - s24 * t21 + s24 * t31,
+        s33 * t28 - 2.0 * s13 - p.q_weight[2] - 2.0 * s33 * t18 - 2.0 * s34 * t20
+            + s34 * t29,
+        s33 * t30 - s14 - s23 - s33 * t19 - s34 * t21 - s34 * t18 - s44 * t20
+            + s34 * t31,
+        s34 * t30 - 2.0 * s24 - p.q_weight[3] - 2.0 * s34 * t19 - 2.0 * s44 * t21
+            + s44 * t31,
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -214,23 +210,20 @@ pub fn control(
     let t0 = p.m1 + p.m2;
     let t1 = p.m2 * p.l2 * p.l2;
     let t2 = p.m2 * p.l1 * p.l2 * q2.cos();
-    let t3 = t1 + t2;
-    let t4 = p.m2 * p.l2 * p.g * (q1 + q2).cos();
-    let t5 = p.l1 * p.l1 * t0 + t1 + 2.0 * t2;
-    let t6 = 1.0 / t5;
-    let t7 = 1.0 / (t1 - t3 * t3 * t5 * t6 * t6);
-    let t8 = -t3 * t6;
-    let t9 = t7 * t8;
-    let t10 = q1 - x_ref[0];
-    let t11 = q2 - x_ref[1];
-    let t12 = dq1 - x_ref[2];
-    let t13 = dq2 - x_ref[3];
-    let t14 = s13 * t10 + s23 * t11 + s33 * t12 + s34 * t13;
-    let t15 = s14 * t10 + s24 * t11 + s34 * t12 + s44 * t13;
+    let t3 = p.m2 * p.l2 * p.g * (q1 + q2).cos();
+    let t4 = p.l1 * p.l1 * t0 + t1 + 2.0 * t2;
+    let t5 = 1.0 / t4;
+    let t6 = (t1 + t2) * t5;
+    let t7 = q1 - x_ref[0];
+    let t8 = q2 - x_ref[1];
+    let t9 = dq1 - x_ref[2];
+    let t10 = dq2 - x_ref[3];
+    let t11 = s13 * t7 + s23 * t8 + s33 * t9 + s34 * t10;
+    let t12 = (1.0 / (t1 - t4 * t6 * t6))
+        * (s14 * t7 + s24 * t8 + s34 * t9 + s44 * t10 - t6 * t11);
     [
-        p.l1 * p.g * t0 * q1.cos() + t4
-            - (1.0 / p.r_weight[0]) * ((t6 + t7 * t8 * t8) * t14 + t9 * t15),
-        t4 - (1.0 / p.r_weight[1]) * (t9 * t14 + t7 * t15),
+        p.l1 * p.g * t0 * q1.cos() + t3 - (1.0 / p.r_weight[0]) * (t5 * t11 - t6 * t12),
+        t3 - (1.0 / p.r_weight[1]) * t12,
     ]
 }
 /// ∂Ṡ/∂s of `riccati_rhs`, row k = packed Ṡ entry, column l = packed S entry.
@@ -255,53 +248,58 @@ pub fn riccati_jacobian_s(
     let s44 = s[9];
     let t0 = p.m2 * p.l2 * p.l2;
     let t1 = p.m2 * p.l1 * p.l2 * q2.cos();
-    let t2 = t0 + t1;
-    let t3 = q2.sin();
-    let t4 = -dq2 * p.m2 * p.l1 * p.l2 * t3 - dq1 * p.m2 * p.l1 * p.l2 * t3;
+    let t2 = q2.sin();
+    let t3 = dq2 * p.m2 * p.l1 * p.l2 * t2;
+    let t4 = dq1 * p.m2 * p.l1 * p.l2 * t2;
     let t5 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t1;
     let t6 = 1.0 / t5;
-    let t7 = 1.0 / (t0 - t2 * t2 * t5 * t6 * t6);
-    let t8 = -t2 * t6;
-    let t9 = t6 + t7 * t8 * t8;
-    let t10 = t7 * t8;
-    let t11 = 1.0 / p.r_weight[0];
-    let t12 = 1.0 / p.r_weight[1];
-    let t13 = dq2 * p.m2 * p.l1 * p.l2 * t3 * t9 - dq1 * p.m2 * p.l1 * p.l2 * t3 * t10;
-    let t14 = -t4 * t9;
-    let t15 = dq2 * p.m2 * p.l1 * p.l2 * t3 * t10 - dq1 * p.m2 * p.l1 * p.l2 * t3 * t7;
-    let t16 = -t4 * t10;
-    let t17 = t9 * t9 * t11 + t10 * t10 * t12;
-    let t18 = t9 * t10 * t11 + t7 * t10 * t12;
-    let t19 = t10 * t10 * t11 + t7 * t7 * t12;
-    let t20 = s13 * t17;
-    let t21 = s14 * t18;
-    let t22 = t20 + t21;
-    let t23 = s13 * t18;
-    let t24 = s14 * t19;
-    let t25 = t23 + t24;
-    let t26 = s23 * t17;
-    let t27 = s24 * t18;
-    let t28 = t26 + t27;
-    let t29 = s23 * t18;
-    let t30 = s24 * t19;
-    let t31 = t29 + t30;
-    let t32 = s33 * t17;
-    let t33 = s34 * t18;
-    let t34 = s33 * t18;
-    let t35 = s34 * t19;
-    let t36 = s34 * t17;
-    let t37 = s44 * t18;
-    let t38 = s44 * t19;
-    let t39 = t32 - t13 + t33;
-    let t40 = t34 - t15 + t35;
-    let t41 = t36 - t14 + t37;
-    let t42 = t33 - t16 + t38;
+    let t7 = (t0 + t1) * t6;
+    let t8 = 1.0 / (t0 - t5 * t7 * t7);
+    let t9 = -t7;
+    let t10 = t6 + t8 * t9 * t9;
+    let t11 = t8 * t9;
+    let t12 = 1.0 / p.r_weight[0];
+    let t13 = 1.0 / p.r_weight[1];
+    let t14 = -t3;
+    let t15 = t8 * (t4 - t7 * t14);
+    let t16 = -t3 - t4;
+    let t17 = t8 * (-t7 * t16);
+    let t18 = -(t6 * t14 - t7 * t15);
+    let t19 = -(t6 * t16 - t7 * t17);
+    let t20 = -t15;
+    let t21 = -t17;
+    let t22 = t10 * t10 * t12 + t11 * t11 * t13;
+    let t23 = t10 * t11 * t12 + t8 * t11 * t13;
+    let t24 = t11 * t11 * t12 + t8 * t8 * t13;
+    let t25 = s13 * t22;
+    let t26 = s14 * t23;
+    let t27 = t25 + t26;
+    let t28 = s13 * t23;
+    let t29 = s14 * t24;
+    let t30 = t28 + t29;
+    let t31 = s23 * t22;
+    let t32 = s24 * t23;
+    let t33 = t31 + t32;
+    let t34 = s23 * t23;
+    let t35 = s24 * t24;
+    let t36 = t34 + t35;
+    let t37 = s33 * t22;
+    let t38 = s34 * t23;
+    let t39 = s33 * t23;
+    let t40 = s34 * t24;
+    let t41 = s34 * t22;
+    let t42 = s44 * t23;
+    let t43 = s44 * t24;
+    let t44 = t37 - t18 + t38;
+    let t45 = t39 - t20 + t40;
+    let t46 = t41 - t19 + t42;
+    let t47 = t38 - t21 + t43;
     [
         [
             0.0,
             0.0,
-            2.0 * t20 + 2.0 * t21,
-            2.0 * t23 + 2.0 * t24,
+            2.0 * t25 + 2.0 * t26,
+            2.0 * t28 + 2.0 * t29,
             0.0,
             0.0,
             0.0,
@@ -309,23 +307,23 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
         ],
-        [0.0, 0.0, t28, t31, 0.0, t22, t25, 0.0, 0.0, 0.0],
-        [-1.0, 0.0, t39, t40, 0.0, 0.0, 0.0, t22, t25, 0.0],
-        [0.0, -1.0, t41, t42, 0.0, 0.0, 0.0, 0.0, t22, t25],
+        [0.0, 0.0, t33, t36, 0.0, t27, t30, 0.0, 0.0, 0.0],
+        [-1.0, 0.0, t44, t45, 0.0, 0.0, 0.0, t27, t30, 0.0],
+        [0.0, -1.0, t46, t47, 0.0, 0.0, 0.0, 0.0, t27, t30],
         [
             0.0,
             0.0,
             0.0,
             0.0,
             0.0,
-            2.0 * t26 + 2.0 * t27,
-            2.0 * t29 + 2.0 * t30,
+            2.0 * t31 + 2.0 * t32,
+            2.0 * t34 + 2.0 * t35,
             0.0,
             0.0,
             0.0,
         ],
-        [0.0, -1.0, 0.0, 0.0, 0.0, t39, t40, t28, t31, 0.0],
-        [0.0, 0.0, 0.0, 0.0, -1.0, t41, t42, 0.0, t28, t31],
+        [0.0, -1.0, 0.0, 0.0, 0.0, t44, t45, t33, t36, 0.0],
+        [0.0, 0.0, 0.0, 0.0, -1.0, t46, t47, 0.0, t33, t36],
         [
             0.0,
             0.0,
@@ -334,8 +332,8 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             0.0,
-            2.0 * t32 - 2.0 * t13 + 2.0 * t33,
-            2.0 * t34 - 2.0 * t15 + 2.0 * t35,
+            2.0 * t37 - 2.0 * t18 + 2.0 * t38,
+            2.0 * t39 - 2.0 * t20 + 2.0 * t40,
             0.0,
         ],
         [
@@ -346,9 +344,9 @@ pub fn riccati_jacobian_s(
             0.0,
             -1.0,
             0.0,
-            t41,
-            t32 - t13 - t16 + 2.0 * t33 + t38,
-            t40,
+            t46,
+            t37 - t18 - t21 + 2.0 * t38 + t43,
+            t45,
         ],
         [
             0.0,
@@ -359,8 +357,8 @@ pub fn riccati_jacobian_s(
             0.0,
             -2.0,
             0.0,
-            2.0 * t36 - 2.0 * t14 + 2.0 * t37,
-            2.0 * t33 - 2.0 * t16 + 2.0 * t38,
+            2.0 * t41 - 2.0 * t19 + 2.0 * t42,
+            2.0 * t38 - 2.0 * t21 + 2.0 * t43,
         ],
     ]
 }
@@ -385,83 +383,95 @@ pub fn riccati_jacobian_x(
     let t2 = p.m2 * p.l1 * p.l2 * t1;
     let t3 = t0 + t2;
     let t4 = q2.sin();
-    let t5 = -dq2 * p.m2 * p.l1 * p.l2 * t4 - dq1 * p.m2 * p.l1 * p.l2 * t4;
-    let t6 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t2;
-    let t7 = 1.0 / t6;
-    let t8 = t0 - t3 * t3 * t6 * t7 * t7;
+    let t5 = p.m2 * p.l1 * p.l2 * t4;
+    let t6 = dq2 * p.m2 * p.l1 * p.l2 * t4;
+    let t7 = dq1 * p.m2 * p.l1 * p.l2 * t4;
+    let t8 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t2;
     let t9 = 1.0 / t8;
-    let t10 = -t3 * t7;
-    let t11 = t7 + t9 * t10 * t10;
-    let t12 = t9 * t10;
-    let t13 = 1.0 / p.r_weight[0];
-    let t14 = 1.0 / p.r_weight[1];
-    let t15 = -2.0 * p.m2 * p.l1 * p.l2 * t4;
-    let t16 = -t15 / (t6 * t6);
-    let t17 = -(2.0 * p.m2 * p.l1 * p.l2 * t3 * t4 * t6 * t7 * t7
-        - t3 * t3 * t7 * t7 * t15 - 2.0 * t3 * t3 * t6 * t7 * t16) / (t8 * t8);
-    let t18 = p.m2 * p.l1 * p.l2 * t4 * t7 - t3 * t16;
-    let t19 = t16 + t10 * t10 * t17 + 2.0 * t9 * t10 * t18;
-    let t20 = t10 * t17 + t9 * t18;
-    let t21 = 2.0 * t11 * t13 * t19 + 2.0 * t12 * t14 * t20;
-    let t22 = t12 * t13 * t19 + t11 * t13 * t20 + t12 * t14 * t17 + t9 * t14 * t20;
-    let t23 = 2.0 * t12 * t13 * t20 + 2.0 * t9 * t14 * t17;
-    let t24 = s23 * t21 + s24 * t22;
-    let t25 = s23 * t22 + s24 * t23;
-    let t26 = dq2 * p.m2 * p.l1 * p.l2 * t1 * t11 + dq2 * p.m2 * p.l1 * p.l2 * t4 * t19
-        - dq1 * p.m2 * p.l1 * p.l2 * t1 * t12 - dq1 * p.m2 * p.l1 * p.l2 * t4 * t20;
-    let t27 = dq2 * p.m2 * p.l1 * p.l2 * t1 * t12 + dq2 * p.m2 * p.l1 * p.l2 * t4 * t20
-        - dq1 * p.m2 * p.l1 * p.l2 * t1 * t9 - dq1 * p.m2 * p.l1 * p.l2 * t4 * t17;
-    let t28 = s34 * t22;
-    let t29 = s33 * t21 + t28;
-    let t30 = s33 * t22 + s34 * t23;
-    let t31 = p.m2 * p.l1 * p.l2 * t4 * t12;
-    let t32 = -t31;
-    let t33 = -p.m2 * p.l1 * p.l2 * t4 * t9;
-    let t34 = p.m2 * p.l1 * p.l2 * t4 * t11;
-    let t35 = t31;
-    let t36 = -s13 * t34 - s14 * t35;
-    let t37 = -dq2 * p.m2 * p.l1 * p.l2 * t1 - dq1 * p.m2 * p.l1 * p.l2 * t1;
-    let t38 = -t11 * t37 - t5 * t19;
-    let t39 = -t12 * t37 - t5 * t20;
-    let t40 = s34 * t21 + s44 * t22;
-    let t41 = t28 + s44 * t23;
-    let t42 = -s23 * t34 - s24 * t35;
-    let t43 = s33 * t34;
-    let t44 = s34 * t35;
-    let t45 = s34 * t34;
-    let t46 = s44 * t35;
-    let t47 = -2.0 * t45 - 2.0 * t46;
+    let t10 = t3 * t9;
+    let t11 = t0 - t8 * t10 * t10;
+    let t12 = 1.0 / t11;
+    let t13 = -t10;
+    let t14 = t9 + t12 * t13 * t13;
+    let t15 = t12 * t13;
+    let t16 = 1.0 / p.r_weight[0];
+    let t17 = 1.0 / p.r_weight[1];
+    let t18 = -t6;
+    let t19 = t7 - t10 * t18;
+    let t20 = -t6 - t7;
+    let t21 = -t10 * t20;
+    let t22 = -2.0 * t5;
+    let t23 = -t22 / (t8 * t8);
+    let t24 = t3 * t23 - p.m2 * p.l1 * p.l2 * t4 * t9;
+    let t25 = -(-t10 * t10 * t22 - 2.0 * t8 * t10 * t24) / (t11 * t11);
+    let t26 = -t24;
+    let t27 = t23 + t13 * t13 * t25 + 2.0 * t12 * t13 * t26;
+    let t28 = t13 * t25 + t12 * t26;
+    let t29 = 2.0 * t14 * t16 * t27 + 2.0 * t15 * t17 * t28;
+    let t30 = t15 * t16 * t27 + t14 * t16 * t28 + t15 * t17 * t25 + t12 * t17 * t28;
+    let t31 = 2.0 * t15 * t16 * t28 + 2.0 * t12 * t17 * t25;
+    let t32 = s23 * t29 + s24 * t30;
+    let t33 = s23 * t30 + s24 * t31;
+    let t34 = dq2 * p.m2 * p.l1 * p.l2 * t1;
+    let t35 = -t34;
+    let t36 = dq1 * p.m2 * p.l1 * p.l2 * t1;
+    let t37 = t19 * t25 + t12 * (t36 - t18 * t24 - t10 * t35);
+    let t38 = -(t18 * t23 + t9 * t35 - (t12 * t19) * t24 - t10 * t37);
+    let t39 = -t37;
+    let t40 = s34 * t30;
+    let t41 = s33 * t29 + t40;
+    let t42 = s33 * t30 + s34 * t31;
+    let t43 = t12 * t5;
+    let t44 = -(-t10 * t43);
+    let t45 = -t43;
+    let t46 = -t5;
+    let t47 = t12 * (-t10 * t46);
+    let t48 = -(t9 * t46 - t10 * t47);
+    let t49 = -t47;
+    let t50 = -s13 * t48 - s14 * t49;
+    let t51 = -t34 - t36;
+    let t52 = t21 * t25 + t12 * (-t20 * t24 - t10 * t51);
+    let t53 = -(t20 * t23 + t9 * t51 - (t12 * t21) * t24 - t10 * t52);
+    let t54 = -t52;
+    let t55 = s34 * t29 + s44 * t30;
+    let t56 = t40 + s44 * t31;
+    let t57 = -s23 * t48 - s24 * t49;
+    let t58 = s33 * t48;
+    let t59 = s34 * t49;
+    let t60 = s34 * t48;
+    let t61 = s44 * t49;
+    let t62 = -2.0 * t60 - 2.0 * t61;
     [
-        [0.0, s13 * (s13 * t21 + s14 * t22) + s14 * (s13 * t22 + s14 * t23), 0.0, 0.0],
-        [0.0, s13 * t24 + s14 * t25, 0.0, 0.0],
+        [0.0, s13 * (s13 * t29 + s14 * t30) + s14 * (s13 * t30 + s14 * t31), 0.0, 0.0],
+        [0.0, s13 * t32 + s14 * t33, 0.0, 0.0],
         [
             0.0,
-            s13 * t29 - s13 * t26 - s14 * t27 + s14 * t30,
-            -s13 * t32 - s14 * t33,
-            t36,
+            s13 * t41 - s13 * t38 - s14 * t39 + s14 * t42,
+            -s13 * t44 - s14 * t45,
+            t50,
         ],
-        [0.0, s13 * t40 - s13 * t38 - s14 * t39 + s14 * t41, t36, t36],
-        [0.0, s23 * t24 + s24 * t25, 0.0, 0.0],
+        [0.0, s13 * t55 - s13 * t53 - s14 * t54 + s14 * t56, t50, t50],
+        [0.0, s23 * t32 + s24 * t33, 0.0, 0.0],
         [
             0.0,
-            s23 * t29 - s23 * t26 - s24 * t27 + s24 * t30,
-            -s23 * t32 - s24 * t33,
-            t42,
+            s23 * t41 - s23 * t38 - s24 * t39 + s24 * t42,
+            -s23 * t44 - s24 * t45,
+            t57,
         ],
-        [0.0, s23 * t40 - s23 * t38 - s24 * t39 + s24 * t41, t42, t42],
+        [0.0, s23 * t55 - s23 * t53 - s24 * t54 + s24 * t56, t57, t57],
         [
             0.0,
-            s33 * t29 - 2.0 * s33 * t26 - 2.0 * s34 * t27 + s34 * t30,
-            -2.0 * s33 * t32 - 2.0 * s34 * t33,
-            -2.0 * t43 - 2.0 * t44,
+            s33 * t41 - 2.0 * s33 * t38 - 2.0 * s34 * t39 + s34 * t42,
+            -2.0 * s33 * t44 - 2.0 * s34 * t45,
+            -2.0 * t58 - 2.0 * t59,
         ],
         [
             0.0,
-            s33 * t40 - s33 * t38 - s34 * t39 - s34 * t26 - s44 * t27 + s34 * t41,
-            -t43 - t44 - s34 * t32 - s44 * t33,
-            -t43 - t44 - t45 - t46,
+            s33 * t55 - s33 * t53 - s34 * t54 - s34 * t38 - s44 * t39 + s34 * t56,
+            -t58 - t59 - s34 * t44 - s44 * t45,
+            -t58 - t59 - t60 - t61,
         ],
-        [0.0, s34 * t40 - 2.0 * s34 * t38 - 2.0 * s44 * t39 + s44 * t41, t47, t47],
+        [0.0, s34 * t55 - 2.0 * s34 * t53 - 2.0 * s44 * t54 + s44 * t56, t62, t62],
     ]
 }
 /// (∂ẋ/∂x, ∂ẋ/∂u) of `dynamics` (eq. 6).
@@ -480,54 +490,46 @@ pub fn dynamics_jacobian(
     let t3 = p.m2 * p.l1 * p.l2 * t2;
     let t4 = t1 + t3;
     let t5 = q1 + q2;
-    let t6 = t5.sin();
-    let t7 = p.m2 * p.l2 * p.g * t6;
-    let t8 = p.l1 * p.g * t0 * q1.sin() + t7;
-    let t9 = q2.sin();
-    let t10 = dq2 * p.m2 * p.l1 * p.l2 * t9;
-    let t11 = dq1 * p.m2 * p.l1 * p.l2 * t9;
-    let t12 = p.m2 * p.l2 * p.g * t5.cos();
-    let t13 = p.l1 * p.l1 * t0 + t1 + 2.0 * t3;
-    let t14 = 1.0 / t13;
-    let t15 = t1 - t4 * t4 * t13 * t14 * t14;
-    let t16 = 1.0 / t15;
-    let t17 = -t4 * t14;
-    let t18 = t14 + t16 * t17 * t17;
-    let t19 = t16 * t17;
-    let t20 = u[0] - p.l1 * p.g * t0 * q1.cos() - t12
-        + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t9 - dq2 * (-t10 - t11);
-    let t21 = u[1] - t12 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t9;
-    let t22 = -2.0 * p.m2 * p.l1 * p.l2 * t9;
-    let t23 = -t22 / (t13 * t13);
-    let t24 = -(2.0 * p.m2 * p.l1 * p.l2 * t4 * t9 * t13 * t14 * t14
-        - t4 * t4 * t14 * t14 * t22 - 2.0 * t4 * t4 * t13 * t14 * t23) / (t15 * t15);
-    let t25 = p.m2 * p.l1 * p.l2 * t9 * t14 - t4 * t23;
-    let t26 = t17 * t24 + t16 * t25;
-    let t27 = t7 + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t2
+    let t6 = p.m2 * p.l2 * p.g * t5.sin();
+    let t7 = q2.sin();
+    let t8 = dq2 * p.m2 * p.l1 * p.l2 * t7;
+    let t9 = dq1 * p.m2 * p.l1 * p.l2 * t7;
+    let t10 = p.m2 * p.l2 * p.g * t5.cos();
+    let t11 = p.l1 * p.l1 * t0 + t1 + 2.0 * t3;
+    let t12 = 1.0 / t11;
+    let t13 = t4 * t12;
+    let t14 = t1 - t11 * t13 * t13;
+    let t15 = 1.0 / t14;
+    let t16 = t15 * (-t13);
+    let t17 = u[0] - p.l1 * p.g * t0 * q1.cos() - t10
+        + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t7 - dq2 * (-t8 - t9);
+    let t18 = u[1] - t10 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t7 - t13 * t17;
+    let t19 = -2.0 * p.m2 * p.l1 * p.l2 * t7;
+    let t20 = -t19 / (t11 * t11);
+    let t21 = t4 * t20 - p.m2 * p.l1 * p.l2 * t7 * t12;
+    let t22 = p.l1 * p.g * t0 * q1.sin() + t6;
+    let t23 = t15 * (t6 - t13 * t22);
+    let t24 = t6 + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t2
         - dq2 * (-dq2 * p.m2 * p.l1 * p.l2 * t2 - dq1 * p.m2 * p.l1 * p.l2 * t2);
-    let t28 = t7 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t2;
-    let t29 = 2.0 * t10 + 2.0 * t11;
+    let t25 = t18 * (-(-t13 * t13 * t19 - 2.0 * t11 * t13 * t21) / (t14 * t14))
+        + t15 * (t6 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t2 - t17 * t21 - t13 * t24);
+    let t26 = 2.0 * t8;
+    let t27 = t15 * (-2.0 * t9 - t13 * t26);
+    let t28 = 2.0 * t8 + 2.0 * t9;
+    let t29 = t15 * (-t13 * t28);
     (
         [
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
             [
-                t8 * t18 + p.m2 * p.l2 * p.g * t6 * t19,
-                t20 * (t23 + t17 * t17 * t24 + 2.0 * t16 * t17 * t25) + t18 * t27
-                    + t21 * t26 + t19 * t28,
-                2.0 * dq2 * p.m2 * p.l1 * p.l2 * t9 * t18
-                    - 2.0 * dq1 * p.m2 * p.l1 * p.l2 * t9 * t19,
-                t18 * t29,
+                t12 * t22 - t13 * t23,
+                t17 * t20 + t12 * t24 - (t15 * t18) * t21 - t13 * t25,
+                t12 * t26 - t13 * t27,
+                t12 * t28 - t13 * t29,
             ],
-            [
-                t8 * t19 + p.m2 * p.l2 * p.g * t6 * t16,
-                t20 * t26 + t19 * t27 + t21 * t24 + t16 * t28,
-                2.0 * dq2 * p.m2 * p.l1 * p.l2 * t9 * t19
-                    - 2.0 * dq1 * p.m2 * p.l1 * p.l2 * t9 * t16,
-                t19 * t29,
-            ],
+            [t23, t25, t27, t29],
         ],
-        [[0.0, 0.0], [0.0, 0.0], [t18, t19], [t19, t16]],
+        [[0.0, 0.0], [0.0, 0.0], [t12 - t13 * t16, -t13 * t15], [t16, t15]],
     )
 }
 /// ∂u/∂x of `control` (eq. 33), with x_ref and S held fixed.
@@ -556,42 +558,33 @@ pub fn control_jacobian(
     let t5 = q2.sin();
     let t6 = p.l1 * p.l1 * t0 + t1 + 2.0 * t2;
     let t7 = 1.0 / t6;
-    let t8 = t1 - t3 * t3 * t6 * t7 * t7;
-    let t9 = 1.0 / t8;
-    let t10 = -t3 * t7;
-    let t11 = t7 + t9 * t10 * t10;
-    let t12 = t9 * t10;
-    let t13 = 1.0 / p.r_weight[0];
-    let t14 = 1.0 / p.r_weight[1];
-    let t15 = q1 - x_ref[0];
-    let t16 = q2 - x_ref[1];
-    let t17 = dq1 - x_ref[2];
-    let t18 = dq2 - x_ref[3];
-    let t19 = s13 * t15 + s23 * t16 + s33 * t17 + s34 * t18;
-    let t20 = s14 * t15 + s24 * t16 + s34 * t17 + s44 * t18;
-    let t21 = -2.0 * p.m2 * p.l1 * p.l2 * t5;
-    let t22 = -t21 / (t6 * t6);
-    let t23 = -(2.0 * p.m2 * p.l1 * p.l2 * t3 * t5 * t6 * t7 * t7
-        - t3 * t3 * t7 * t7 * t21 - 2.0 * t3 * t3 * t6 * t7 * t22) / (t8 * t8);
-    let t24 = p.m2 * p.l1 * p.l2 * t5 * t7 - t3 * t22;
-    let t25 = t10 * t23 + t9 * t24;
-    let t26 = s34 * t12;
+    let t8 = t3 * t7;
+    let t9 = t1 - t6 * t8 * t8;
+    let t10 = 1.0 / t9;
+    let t11 = 1.0 / p.r_weight[0];
+    let t12 = 1.0 / p.r_weight[1];
+    let t13 = t10 * (s14 - s13 * t8);
+    let t14 = t10 * (s34 - s33 * t8);
+    let t15 = t10 * (s44 - s34 * t8);
+    let t16 = q1 - x_ref[0];
+    let t17 = q2 - x_ref[1];
+    let t18 = dq1 - x_ref[2];
+    let t19 = dq2 - x_ref[3];
+    let t20 = s13 * t16 + s23 * t17 + s33 * t18 + s34 * t19;
+    let t21 = s14 * t16 + s24 * t17 + s34 * t18 + s44 * t19 - t8 * t20;
+    let t22 = -2.0 * p.m2 * p.l1 * p.l2 * t5;
+    let t23 = -t22 / (t6 * t6);
+    let t24 = t3 * t23 - p.m2 * p.l1 * p.l2 * t5 * t7;
+    let t25 = t21 * (-(-t8 * t8 * t22 - 2.0 * t6 * t8 * t24) / (t9 * t9))
+        + t10 * (s24 - s23 * t8 - t20 * t24);
     [
         [
-            -p.l1 * p.g * t0 * q1.sin() - t4 - t13 * (s13 * t11 + s14 * t12),
-            -t4
-                - t13
-                    * (t19 * (t22 + t10 * t10 * t23 + 2.0 * t9 * t10 * t24) + s23 * t11
-                        + t20 * t25 + s24 * t12),
-            -t13 * (s33 * t11 + t26),
-            -t13 * (s34 * t11 + s44 * t12),
+            -p.l1 * p.g * t0 * q1.sin() - t4 - t11 * (s13 * t7 - t8 * t13),
+            -t4 - t11 * (s23 * t7 + t20 * t23 - (t10 * t21) * t24 - t8 * t25),
+            -t11 * (s33 * t7 - t8 * t14),
+            -t11 * (s34 * t7 - t8 * t15),
         ],
-        [
-            -t4 - t14 * (s13 * t12 + s14 * t9),
-            -t4 - t14 * (t19 * t25 + s23 * t12 + t20 * t23 + s24 * t9),
-            -t14 * (s33 * t12 + s34 * t9),
-            -t14 * (t26 + s44 * t9),
-        ],
+        [-t4 - t12 * t13, -t4 - t12 * t25, -t12 * t14, -t12 * t15],
     ]
 }
 /// Packs a symmetric matrix as its row-major upper triangle (S11, S12, …, the order of eq. 32).

@@ -145,285 +145,210 @@ impl Default for Params {
 }
 /// M(q) of eq. 1 (symmetric positive definite, Property 1), derived from the kinematics: Σₖ mₖ Jvₖᵀ Jvₖ + Jωₖᵀ Iₖ Jωₖ with the Jacobians of link k in its own frame.
 pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
-    let q1 = q[0];
     let q2 = q[1];
     let q3 = q[2];
     let q4 = q[3];
     let q5 = q[4];
     let q6 = q[5];
-    let t0 = q1.cos();
-    let t1 = q1.sin();
-    let t2 = q2.cos();
-    let t3 = q2.sin();
-    let t4 = p.a2 * t2;
-    let t5 = p.a2 * t3;
-    let t6 = q3.cos();
-    let t7 = q3.sin();
-    let t8 = q4.cos();
-    let t9 = q4.sin();
-    let t10 = q5.cos();
-    let t11 = q5.sin();
-    let t12 = q6.cos();
-    let t13 = q6.sin();
-    let t14 = p.a2 * t0 * t2;
-    let t15 = p.a2 * t1 * t2;
-    let t16 = t2 * t6 - t3 * t7;
-    let t17 = t2 * t7 + t3 * t6;
-    let t18 = p.a3 * t3 * t6;
-    let t19 = p.a3 * t2 * t7;
-    let t20 = p.d3 * t1;
-    let t21 = p.a3 * t0 * t2 * t6;
-    let t22 = p.a3 * t0 * t3 * t7;
-    let t23 = p.d3 * t0;
-    let t24 = p.a3 * t1 * t2 * t6;
-    let t25 = p.a3 * t1 * t3 * t7;
-    let t26 = t4 + p.a3 * t2 * t6 - p.a3 * t3 * t7 - p.d4 * t2 * t7 - p.d4 * t3 * t6;
-    let t27 = t3 * t6 * t8 + t2 * t7 * t8;
-    let t28 = t3 * t6 * t9;
-    let t29 = t2 * t7 * t9;
-    let t30 = t28 + t29;
-    let t31 = t5 + t18 + t19 + p.d4 * t2 * t6 - p.d4 * t3 * t7;
-    let t32 = t1 * t8;
-    let t33 = t0 * t2 * t6 * t9;
-    let t34 = t0 * t3 * t7 * t9;
-    let t35 = t14 + t20 + t21 - t22 - p.d4 * t0 * t2 * t7 - p.d4 * t0 * t3 * t6;
-    let t36 = t0 * t8;
-    let t37 = t1 * t2 * t6 * t9;
-    let t38 = t1 * t3 * t7 * t9;
-    let t39 = t15 - t23 + t24 - t25 - p.d4 * t1 * t2 * t7 - p.d4 * t1 * t3 * t6;
-    let t40 = t2 * t6 * t11 + t2 * t7 * t8 * t10 + t3 * t6 * t8 * t10 - t3 * t7 * t11;
-    let t41 = -t28 - t29;
-    let t42 = t2 * t6 * t10 - t2 * t7 * t8 * t11 - t3 * t6 * t8 * t11 - t3 * t7 * t10;
-    let t43 = -t9 * t10 * t12 - t8 * t13;
-    let t44 = t9 * t10 * t13 - t8 * t12;
-    let t45 = t2 * t6 * t11 * t12 + t2 * t7 * t8 * t10 * t12 - t2 * t7 * t9 * t13
-        + t3 * t6 * t8 * t10 * t12 - t3 * t6 * t9 * t13 - t3 * t7 * t11 * t12;
-    let t46 = t3 * t7 * t11 * t13 - t2 * t6 * t11 * t13 - t2 * t7 * t8 * t10 * t13
-        - t2 * t7 * t9 * t12 - t3 * t6 * t8 * t10 * t13 - t3 * t6 * t9 * t12;
-    let t47 = p.a2 + p.r2x;
-    let t48 = p.r2y * t3 - t4 - p.r2x * t2;
-    let t49 = p.a2 * t7;
-    let t50 = p.d3 * t2 * t6 - p.d3 * t3 * t7 - p.r3y * t2 * t6 + p.r3y * t3 * t7;
-    let t51 = t16
-        * (p.r3x + (t0 * t2 * t6 - t0 * t3 * t7) * (t14 + t20 + t21 - t22)
-            + (t1 * t2 * t6 - t1 * t3 * t7) * (t15 - t23 + t24 - t25)
-            + t17 * (t5 + t18 + t19)) - t17 * (p.r3z - t49);
-    let t52 = p.r3y * t2 * t7 - p.d3 * t2 * t7 - p.d3 * t3 * t6 + p.r3y * t3 * t6;
-    let t53 = p.a2 * t6;
-    let t54 = p.a3 + t53;
-    let t55 = p.a3 + p.r3x + t53;
-    let t56 = t49 - p.r3z;
-    let t57 = p.a3 + p.r3x;
-    let t58 = (t0 * t2 * t6 * t8 - t1 * t9 - t0 * t3 * t7 * t8) * t35
-        + (t0 * t9 + t1 * t2 * t6 * t8 - t1 * t3 * t7 * t8) * t39 + t27 * t31;
-    let t59 = (t32 + t33 - t34) * t35 + (t37 - t36 - t38) * t39 + t30 * t31;
-    let t60 = p.r4y + (-t0 * t2 * t7 - t0 * t3 * t6) * t35
-        + (-t1 * t2 * t7 - t1 * t3 * t6) * t39 + t16 * t31;
-    let t61 = t16 * t59 - t30 * t60;
-    let t62 = t30 * t58 - t27 * t59;
-    let t63 = t27 * t60 - t16 * t58;
-    let t64 = p.d4 * t8;
-    let t65 = p.r4y * t8;
-    let t66 = p.a2 * t7 * t8 - t64 - t65;
-    let t67 = p.d4 * t9;
-    let t68 = p.r4y * t9;
-    let t69 = p.a2 * t7 * t9 - t67 - t68;
-    let t70 = -t64 - t65;
-    let t71 = -t67 - t68;
-    let t72 = p.i4xx * t9 * t27;
-    let t73 = p.i4zz * t8 * t30;
-    let t74 = p.i4xx * t9 * t9;
-    let t75 = p.i4zz * t8 * t8;
-    let t76 = t31 * t40;
-    let t77 = t35
-        * (t0 * t2 * t6 * t8 * t10 - t1 * t9 * t10 - t0 * t2 * t7 * t11
-            - t0 * t3 * t6 * t11 - t0 * t3 * t7 * t8 * t10)
-        + t39
-            * (t0 * t9 * t10 + t1 * t2 * t6 * t8 * t10 - t1 * t2 * t7 * t11
-                - t1 * t3 * t6 * t11 - t1 * t3 * t7 * t8 * t10) + t76;
-    let t78 = t35 * (t34 - t32 - t33) + t39 * (t36 - t37 + t38) + t31 * t41;
-    let t79 = t35
-        * (t1 * t9 * t11 - t0 * t2 * t6 * t8 * t11 - t0 * t2 * t7 * t10
-            - t0 * t3 * t6 * t10 + t0 * t3 * t7 * t8 * t11);
-    let t80 = t39
-        * (t1 * t3 * t7 * t8 * t11 - t0 * t9 * t11 - t1 * t2 * t6 * t8 * t11
-            - t1 * t2 * t7 * t10 - t1 * t3 * t6 * t10);
-    let t81 = t31 * t42;
-    let t82 = t79 + t80 + t81;
-    let t83 = t41 * t82 - t42 * t78;
-    let t84 = t42 * t77 - t40 * t82;
-    let t85 = t40 * t78 - t41 * t77;
-    let t86 = t76
-        + t26 * (t2 * t6 * t8 * t10 - t2 * t7 * t11 - t3 * t6 * t11 - t3 * t7 * t8 * t10)
-        - p.d3 * t9 * t10;
-    let t87 = -p.d3 * t8 - p.a2 * t6 * t9 - p.a3 * t9;
-    let t88 = t26
-        * (t3 * t7 * t8 * t11 - t2 * t6 * t8 * t11 - t2 * t7 * t10 - t3 * t6 * t10);
-    let t89 = p.d3 * t9 * t11;
-    let t90 = t81 + t88 + t89;
-    let t91 = -t8 * t90 - t9 * t11 * t87;
-    let t92 = t9 * t11 * t86 + t9 * t10 * t90;
-    let t93 = t8 * t86 - t9 * t10 * t87;
-    let t94 = p.a3 * t11 - p.d4 * t8 * t10;
-    let t95 = p.a3 * t10 + p.d4 * t8 * t11;
-    let t96 = p.i5yy * t8;
-    let t97 = p.i5xx * t9 * t10 * t40;
-    let t98 = p.i5yy * t8 * t41;
-    let t99 = p.i5zz * t9 * t11 * t42;
-    let t100 = p.i5xx * t9 * t9 * t10 * t10;
-    let t101 = p.i5yy * t8 * t8;
-    let t102 = p.i5zz * t9 * t9 * t11 * t11;
-    let t103 = p.i5xx * t9 * t10 * t11;
-    let t104 = p.i5zz * t9 * t10 * t11;
-    let t105 = t95 * t95;
-    let t106 = t31 * t45;
-    let t107 = t35
-        * (t0 * t2 * t6 * t8 * t10 * t12 - t0 * t2 * t6 * t9 * t13
-            - t0 * t2 * t7 * t11 * t12 - t0 * t3 * t6 * t11 * t12
-            - t0 * t3 * t7 * t8 * t10 * t12 + t0 * t3 * t7 * t9 * t13 - t1 * t8 * t13
-            - t1 * t9 * t10 * t12)
-        + t39
-            * (t0 * t8 * t13 + t0 * t9 * t10 * t12 + t1 * t2 * t6 * t8 * t10 * t12
-                - t1 * t2 * t6 * t9 * t13 - t1 * t2 * t7 * t11 * t12
-                - t1 * t3 * t6 * t11 * t12 - t1 * t3 * t7 * t8 * t10 * t12
-                + t1 * t3 * t7 * t9 * t13) + t106;
-    let t108 = t31 * t46;
-    let t109 = t35
-        * (t0 * t2 * t7 * t11 * t13 - t0 * t2 * t6 * t8 * t10 * t13
-            - t0 * t2 * t6 * t9 * t12 + t0 * t3 * t6 * t11 * t13
-            + t0 * t3 * t7 * t8 * t10 * t13 + t0 * t3 * t7 * t9 * t12 - t1 * t8 * t12
-            + t1 * t9 * t10 * t13)
-        + t39
-            * (t0 * t8 * t12 - t0 * t9 * t10 * t13 - t1 * t2 * t6 * t8 * t10 * t13
-                - t1 * t2 * t6 * t9 * t12 + t1 * t2 * t7 * t11 * t13
-                + t1 * t3 * t6 * t11 * t13 + t1 * t3 * t7 * t8 * t10 * t13
-                + t1 * t3 * t7 * t9 * t12) + t108;
-    let t110 = p.r6z + t79 + t80 + t81;
-    let t111 = t46 * t110 - t42 * t109;
-    let t112 = t42 * t107 - t45 * t110;
-    let t113 = t45 * t109 - t46 * t107;
-    let t114 = t106
-        + t26
-            * (t2 * t6 * t8 * t10 * t12 - t2 * t6 * t9 * t13 - t2 * t7 * t11 * t12
-                - t3 * t6 * t11 * t12 - t3 * t7 * t8 * t10 * t12 + t3 * t7 * t9 * t13)
-        + p.d3 * t43;
-    let t115 = t108
-        + t26
-            * (t2 * t7 * t11 * t13 - t2 * t6 * t8 * t10 * t13 - t2 * t6 * t9 * t12
-                + t3 * t6 * t11 * t13 + t3 * t7 * t8 * t10 * t13 + t3 * t7 * t9 * t12)
-        + p.d3 * t44;
-    let t116 = p.r6z + t81 + t88 + t89;
-    let t117 = t44 * t116 - t9 * t11 * t115;
-    let t118 = t9 * t11 * t114 - t43 * t116;
-    let t119 = t43 * t115 - t44 * t114;
-    let t120 = p.a3 * t11 * t12 - p.d4 * t8 * t10 * t12 + p.d4 * t9 * t13
-        - p.r6z * t8 * t12 + p.r6z * t9 * t10 * t13;
-    let t121 = p.d4 * t8 * t10 * t13 - p.a3 * t11 * t13 + p.d4 * t9 * t12
-        + p.r6z * t8 * t13 + p.r6z * t9 * t10 * t12;
-    let t122 = p.i6zz * t9 * t11;
-    let t123 = p.i6zz * t10;
-    let t124 = p.i6xx * t43 * t45;
-    let t125 = p.i6yy * t44 * t46;
-    let t126 = p.i6zz * t9 * t11 * t42;
-    let t127 = p.i6xx * t43 * t43;
-    let t128 = p.i6yy * t44 * t44;
-    let t129 = p.i6zz * t9 * t9 * t11 * t11;
-    let t130 = p.i6zz * t9 * t10 * t11;
-    let t131 = p.i6yy * t11 * t12 * t13 - p.i6xx * t11 * t12 * t13;
-    let t132 = p.m2 * (-p.r2y * p.r2z * t2 - p.r2z * t3 * t47)
-        + p.m3 * (t50 * t56 + t52 * t55) + p.m4 * (t61 * t66 + t54 * t62 + t63 * t69)
-        - t72 + t73 + p.m5 * (t83 * t91 + t84 * t92 + t85 * t93) - t97 - t98 + t99
-        + p.m6 * (t111 * t117 + t112 * t118 + t113 * t119) + t124 + t125 + t126;
-    let t133 = p.m3 * (t52 * t57 - p.r3z * t50) - t72 + t73
-        + p.m4 * (t61 * t70 + p.a3 * t62 + t63 * t71) - t97 - t98 + t99
-        + p.m5 * (t83 * t94 + p.d4 * t9 * t84 + t85 * t95) + t124 + t125 + t126
-        + p.m6 * (t111 * t120 + t112 * t121 + t95 * t113);
-    let t134 = p.i4yy * t16 + p.i5xx * t11 * t40 + p.i5zz * t10 * t42
-        + p.m6 * (-p.r6z * t11 * t13 * t111 - p.r6z * t11 * t12 * t112)
-        + p.i6xx * t11 * t12 * t45 - p.i6yy * t11 * t13 * t46 + p.i6zz * t10 * t42;
-    let t135 = p.m6 * (p.r6z * t13 * t112 - p.r6z * t12 * t111) - p.i5yy * t41
-        - p.i6xx * t13 * t45 - p.i6yy * t12 * t46;
-    let t136 = p.i6zz * t2 * t6 * t10 - p.i6zz * t2 * t7 * t8 * t11
-        - p.i6zz * t3 * t6 * t8 * t11 - p.i6zz * t3 * t7 * t10;
-    let t137 = p.i3yy + p.m3 * (t55 * t57 - p.r3z * t56) + t74 + t75
-        + p.m4 * (t66 * t70 + p.a3 * t54 + t69 * t71) + t100 + t101 + t102
-        + p.m5 * (t91 * t94 + p.d4 * t9 * t92 + t93 * t95) + t127 + t128 + t129
-        + p.m6 * (t117 * t120 + t118 * t121 + t95 * t119);
-    let t138 = t104 - t103
-        + p.m6 * (-p.r6z * t11 * t13 * t117 - p.r6z * t11 * t12 * t118)
-        + p.i6xx * t11 * t12 * t43 - p.i6yy * t11 * t13 * t44 + t130;
-    let t139 = t96 + p.m6 * (p.r6z * t13 * t118 - p.r6z * t12 * t117)
-        - p.i6xx * t13 * t43 - p.i6yy * t12 * t44;
-    let t140 = t104 - t103 + t130 - p.d4 * p.m6 * p.r6z * t9 * t11
-        - p.m6 * p.r6z * p.r6z * t9 * t10 * t11 - p.i6xx * t8 * t11 * t12 * t13
-        - p.i6xx * t9 * t10 * t11 + p.i6xx * t9 * t10 * t11 * t13 * t13
-        + p.i6yy * t8 * t11 * t12 * t13 - p.i6yy * t9 * t10 * t11 * t13 * t13;
-    let t141 = t96 - p.a3 * p.m6 * p.r6z * t11 + p.d4 * p.m6 * p.r6z * t8 * t10
-        + p.m6 * p.r6z * p.r6z * t8 + p.i6xx * t8 * t13 * t13
-        + p.i6xx * t9 * t10 * t12 * t13 + p.i6yy * t8 - p.i6yy * t8 * t13 * t13
-        - p.i6yy * t9 * t10 * t12 * t13;
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = t0 * t3;
+    let t11 = t1 * t2;
+    let t12 = t2 * t4 * t6;
+    let t13 = t3 * t7;
+    let t14 = t2 * t4 * t7;
+    let t15 = t3 * t6;
+    let t16 = -t14 - t15;
+    let t17 = t3 * t4 * t6;
+    let t18 = t2 * t7;
+    let t19 = t17 + t18;
+    let t20 = t3 * t4 * t7;
+    let t21 = t2 * t6;
+    let t22 = t21 - t20;
+    let t23 = p.r2y * p.r2y;
+    let t24 = p.a2 * t3;
+    let t25 = p.a3 + p.r3x;
+    let t26 = p.r3z * p.r3z;
+    let t27 = p.d3 * t5;
+    let t28 = p.a3 * t4;
+    let t29 = p.i6zz * t5 * t7;
+    let t30 = p.i6zz * t6;
+    let t31 = p.i6xx * t9 * t9;
+    let t32 = t9 * t9;
+    let t33 = p.a3 * p.m6 * p.r6z * t7;
+    let t34 = p.m6 * p.r6z * p.r6z;
+    let t35 = p.i6yy * t9 * t9;
+    let t36 = 1.0 - t32;
+    let t37 = p.i6xx * t36;
+    let t38 = p.i5xx - p.i5zz - p.i6zz + t34 + t35 + t37;
+    let t39 = t7 * t38;
+    let t40 = t7 * t7 * t38;
+    let t41 = 2.0 * t32 - 1.0;
+    let t42 = p.i6xx * t41;
+    let t43 = 1.0 - 2.0 * t32;
+    let t44 = p.i6yy * t43;
+    let t45 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t42 + t44;
+    let t46 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t40 + t42 + t44;
+    let t47 = p.i6yy - p.i6xx;
+    let t48 = t5 * (t5 * t46 + 2.0 * t4 * t6 * t8 * t9 * t47);
+    let t49 = p.i6xx * (t32 - 1.0);
+    let t50 = p.i5zz - p.i5xx + p.i6zz - t34 - t35 + t49;
+    let t51 = t7 * t50;
+    let t52 = p.a3 * p.m6 * p.r6z * t4;
+    let t53 = t7 * (t51 + t52);
+    let t54 = -p.m3 - p.m4 - p.m5 - p.m6;
+    let t55 = p.a3 * t54;
+    let t56 = p.m3 * p.r3x;
+    let t57 = p.a3 * (t55 - 2.0 * t56);
+    let t58 = p.m4 + p.m5 + p.m6;
+    let t59 = p.d4 * t58;
+    let t60 = p.m4 * p.r4y;
+    let t61 = p.m6 * p.r6z * t6;
+    let t62 = p.d4 * (t59 + 2.0 * t60 + 2.0 * t61);
+    let t63 = p.r3x * p.r3x;
+    let t64 = p.m3 * (t26 - t63);
+    let t65 = p.m4 * p.r4y * p.r4y;
+    let t66 = p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t34 + t35
+        + t37 + t48 + 2.0 * t53 + t57 + t62 + t64 + t65;
+    let t67 = t6 * t50;
+    let t68 = p.d4 * p.m6 * p.r6z;
+    let t69 = t67 - t68;
+    let t70 = p.i6xx - p.i6yy;
+    let t71 = p.m3 * p.r3z;
+    let t72 = t59 + t60 + t61 + t71;
+    let t73 = p.m3 * p.r3x * p.r3z;
+    let t74 = t7 * (t4 * t69 + t5 * t8 * t9 * t70) + p.a3 * t72 + t73;
+    let t75 = p.m6 * p.r6z * t4 * t7;
+    let t76 = t55 - t56 + t75;
+    let t77 = t5
+        * (t5
+            * (p.i4xx - p.i4zz + p.i5xx - p.i5yy + t7 * t7 * t50 + p.i6xx * t43
+                + p.i6yy * t41) + 2.0 * t4 * t6 * t8 * t9 * t70);
+    let t78 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
+    let t79 = p.d4 * (-p.m4 - p.m5 - p.m6);
+    let t80 = t2 * t76;
+    let t81 = p.m2 * p.r2x;
+    let t82 = p.r2x * p.r2x;
+    let t83 = t68 + t6 * t38;
+    let t84 = t4 * t83 + t5 * t8 * t9 * t47;
+    let t85 = t7 * t84;
+    let t86 = t79 - t60 - t61 - t71;
+    let t87 = t2 * t86;
+    let t88 = p.a3 * t86;
+    let t89 = t2 * (t56 - t75 + t78);
+    let t90 = p.a2 * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6);
+    let t91 = p.m6 * p.r6z * (t27 - t28);
+    let t92 = t5 * t6 * t8 * t9 * t70;
+    let t93 = t6 * t8 * t9 * t47 + t5 * (t4 * t46 - t33 + 2.0 * t92) + p.d3 * t76
+        + p.m3 * p.r3y * t25;
+    let t94 = p.m3 * p.r3y * p.r3z;
+    let t95 = t4 * t8 * t9 * t47;
+    let t96 = t7 * (t5 * t69 + t95);
+    let t97 = t1
+        * (t2 * t93 + t3 * (t7 * (t5 * t83 + t4 * t8 * t9 * t70) + p.d3 * t72 - t94)
+            + p.a2 * (p.d3 * t54 - p.m2 * p.r2z + p.m3 * p.r3y - p.m6 * p.r6z * t5 * t7)
+            - p.m2 * p.r2x * p.r2z)
+        + t0 * (t3 * t93 + t2 * (t94 + t96 + p.d3 * t86) - p.m2 * p.r2y * p.r2z);
+    let t98 = t4 * t7 * t38 - p.a3 * p.m6 * p.r6z;
+    let t99 = t5
+        * (t7 * (t0 * (t2 * t69 + t3 * t98) + t1 * (t2 * t98 + t3 * t83))
+            + t4 * (t0 * t3 * t45 + t1 * t2 * t45)
+            + 2.0 * t5 * t6 * t8 * t9 * (p.i6xx * (t10 + t11) + p.i6yy * (-t10 - t11)))
+        + p.d3 * (t0 * (t87 + t3 * t76) + t1 * (t80 + t3 * t72))
+        + t8 * t9
+            * (p.i6xx * (t0 * t16 + t1 * (t20 - t21))
+                + p.i6yy * (t1 * t22 + t0 * (t14 + t15)))
+        + p.m3 * p.r3y * (t0 * (t3 * t25 + p.r3z * t2) + t1 * (t2 * t25 - p.r3z * t3));
+    let t100 = t7
+        * (t0 * (t3 * t84 + t2 * (t39 + t91) - p.a2 * p.m6 * p.r6z * t4)
+            + t1 * (t2 * t84 + t3 * (t51 + p.m6 * p.r6z * (t28 - t27))))
+        + t0 * t2 * (p.i4yy + p.i5zz + p.i6zz) + t1 * t3 * (-p.i4yy - p.i5zz - p.i6zz);
+    let t101 = p.i6yy * t36;
+    let t102 = p.i5yy + t31 + p.m6 * p.r6z * (p.r6z + p.d4 * t6) + t101;
+    let t103 = t13 - t12;
+    let t104 = t5
+        * (t0 * (t3 * t102 + p.m6 * p.r6z * t6 * (-p.a2 - p.a3 * t2))
+            + t1 * (t2 * t102 + p.a3 * p.m6 * p.r6z * t3 * t6))
+        + t8 * t9
+            * (p.i6xx * (t0 * (-t17 - t18) + t1 * t103)
+                + p.i6yy * (t1 * (t12 - t13) + t0 * t19))
+        + p.d3 * p.m6 * p.r6z * (t1 * t19 + t0 * t103);
+    let t105 = p.i6zz * (t1 * t16 + t0 * t22);
+    let t106 = t3 * t86;
+    let t107 = p.a3 * (2.0 * t56 - 2.0 * t75 + t78);
+    let t108 = p.m3 * (t26 + t63);
+    let t109 = p.i3yy + p.i4zz + p.i5yy + t31 + t34 + t62 + t65 + t77 + t101 + t107
+        + t108 + p.a2 * (t89 + t106);
+    let t110 = t7 * (t95 + t5 * (t67 + p.m6 * p.r6z * (t24 - p.d4)));
+    let t111 = t92
+        + t4 * (p.i5yy + t31 + t101 + p.m6 * p.r6z * (p.r6z + t6 * (p.d4 - t24)))
+        + p.m6 * p.r6z * t7 * (-p.a3 - p.a2 * t2);
+    let t112 = t92 - t33 + t4 * t102;
+    let t113 = t7 * t8 * t9 * t47;
     [
         [
-            p.i1yy
-                + p.m2 * (p.r2z * p.r2z * t2 * t2 + p.r2z * p.r2z * t3 * t3 + t48 * t48)
-                + p.i2xx * t3 * t3 + p.i2yy * t2 * t2
-                + p.m3 * (t50 * t50 + t51 * t51 + t52 * t52) + p.i3xx * t17 * t17
-                + p.i3zz * t16 * t16 + p.m4 * (t61 * t61 + t62 * t62 + t63 * t63)
-                + p.i4xx * t27 * t27 + p.i4yy * t16 * t16 + p.i4zz * t30 * t30
-                + p.m5 * (t83 * t83 + t84 * t84 + t85 * t85) + p.i5xx * t40 * t40
-                + p.i5yy * t41 * t41 + p.i5zz * t42 * t42
-                + p.m6 * (t111 * t111 + t112 * t112 + t113 * t113) + p.i6xx * t45 * t45
-                + p.i6yy * t46 * t46 + p.i6zz * t42 * t42,
-            t132,
-            t133,
-            t134,
-            t135,
-            t136,
+            p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz
+                + t1
+                    * (2.0 * t3
+                        * (t0 * (t2 * t66 + 2.0 * t3 * t74 + p.a2 * t76)
+                            + t1
+                                * (t3
+                                    * (p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz
+                                        + p.i6zz - t34 - t35 + t49 - t65 + t77
+                                        + 2.0 * t7 * (t39 - t52) + p.a3 * (2.0 * t56 + t78)
+                                        + p.d4 * (t79 - 2.0 * t60 - 2.0 * t61) + p.m3 * (t63 - t26))
+                                    + 2.0 * t2 * t74 + p.a2 * t72))
+                        + t1
+                            * (p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy
+                                + p.i5xx - p.i5zz - p.i6zz + t34 + t35 + t37 + t48
+                                + 2.0 * t53 + t57 + t62 + t64 + t65
+                                + p.a2
+                                    * (2.0 * t80 + p.a2 * (-p.m2 - p.m3 - p.m4 - p.m5 - p.m6)
+                                        - 2.0 * t81) + p.m2 * (t23 - t82))
+                        + 2.0 * t0
+                            * (t85 - t73 + p.a2 * (t87 - p.m2 * p.r2y) + t88
+                                - p.m2 * p.r2x * p.r2y))
+                + t3 * (t3 * t66 + 2.0 * t2 * (t85 - t73 + t88) + 2.0 * p.a2 * t86)
+                + p.a2 * (2.0 * t81 + 2.0 * t89 + t90) + t7 * (t39 + 2.0 * t91)
+                + p.m3
+                    * (t63 + p.a3 * (p.a3 + 2.0 * p.r3x) + p.d3 * (p.d3 - 2.0 * p.r3y)
+                        + p.r3y * p.r3y) + p.a3 * p.a3 * t58 + p.d3 * p.d3 * t58
+                + p.m2 * (t82 + p.r2z * p.r2z),
+            t97,
+            t99,
+            t100,
+            t104,
+            t105,
         ],
         [
-            t132,
-            p.i2zz + p.i3yy + p.m2 * (p.r2y * p.r2y + t47 * t47)
-                + p.m3 * (t56 * t56 + t55 * t55)
-                + p.m4 * (t66 * t66 + t54 * t54 + t69 * t69) + t74 + t75
-                + p.m5 * (t91 * t91 + t92 * t92 + t93 * t93) + t100 + t101 + t102
-                + p.m6 * (t117 * t117 + t118 * t118 + t119 * t119) + t127 + t128 + t129,
-            t137,
-            t138,
-            t139,
-            t122,
+            t97,
+            p.i2zz + p.i3yy + p.i4zz + p.i5yy + t31 + t34 + t62 + t65 + t77 + t101
+                + p.a2 * (2.0 * t81 + 2.0 * t89 + t90 + 2.0 * t106) + t107
+                + p.m2 * (t23 + t82) + t108,
+            t109,
+            t110,
+            t111,
+            t29,
         ],
         [
-            t133,
-            t137,
-            p.i3yy + p.m3 * (p.r3z * p.r3z + t57 * t57) + t74 + t75
-                + p.m4 * (t70 * t70 + p.a3 * p.a3 + t71 * t71) + t100 + t101 + t102
-                + p.m5 * (t94 * t94 + p.d4 * p.d4 * t9 * t9 + t105) + t127 + t128 + t129
-                + p.m6 * (t105 + t120 * t120 + t121 * t121),
-            t140,
-            t141,
-            t122,
+            t99,
+            t109,
+            p.i3yy + p.i4zz + p.i5yy + t31 + t34 + t62 + t65 + t77 + t101 + t107 + t108,
+            t96,
+            t112,
+            t29,
         ],
-        [
-            t134,
-            t138,
-            t140,
-            p.i4yy + p.i5zz + p.i6zz + p.i5xx * t11 * t11
-                + p.i6yy * t11 * t11 * t13 * t13 + p.m6 * p.r6z * p.r6z * t11 * t11
-                - p.i5zz * t11 * t11 + p.i6xx * t11 * t11
-                - p.i6xx * t11 * t11 * t13 * t13 - p.i6zz * t11 * t11,
-            t131,
-            t123,
-        ],
-        [
-            t135,
-            t139,
-            t141,
-            t131,
-            p.i5yy + p.i6yy + p.i6xx * t13 * t13 + p.m6 * p.r6z * p.r6z
-                - p.i6yy * t13 * t13,
-            0.0,
-        ],
-        [t136, t122, t122, t123, 0.0, p.i6zz],
+        [t100, t110, t96, p.i4yy + p.i5zz + p.i6zz + t40, t113, t30],
+        [t104, t111, t112, t113, p.i5yy + t31 + t34 + t101, 0.0],
+        [t105, t29, t29, t30, 0.0, p.i6zz],
     ]
 }
 /// C(q, q̇) of eq. 1, derived from M by the Christoffel symbols of the first kind, C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ (Ṁ − 2C skew-symmetric, Property 2).
@@ -432,7 +357,6 @@ pub fn coriolis_matrix(
     q: &[f64; DOF],
     dq: &[f64; DOF],
 ) -> [[f64; DOF]; DOF] {
-    let q1 = q[0];
     let q2 = q[1];
     let q3 = q[2];
     let q4 = q[3];
@@ -444,1231 +368,550 @@ pub fn coriolis_matrix(
     let dq4 = dq[3];
     let dq5 = dq[4];
     let dq6 = dq[5];
-    let t0 = q1.cos();
-    let t1 = q1.sin();
-    let t2 = q2.cos();
-    let t3 = q2.sin();
-    let t4 = p.a2 * t2;
-    let t5 = p.a2 * t3;
-    let t6 = q3.cos();
-    let t7 = q3.sin();
-    let t8 = q4.cos();
-    let t9 = q4.sin();
-    let t10 = q5.cos();
-    let t11 = q5.sin();
-    let t12 = q6.cos();
-    let t13 = q6.sin();
-    let t14 = p.a2 * t0 * t2;
-    let t15 = p.a2 * t1 * t2;
-    let t16 = t2 * t6 - t3 * t7;
-    let t17 = t2 * t7;
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = t0 * t2;
+    let t11 = t1 * t3;
+    let t12 = t0 * t3;
+    let t13 = t1 * t2;
+    let t14 = t2 * t4 * t6;
+    let t15 = t3 * t7;
+    let t16 = t14 - t15;
+    let t17 = t2 * t4 * t7;
     let t18 = t3 * t6;
     let t19 = -t17 - t18;
-    let t20 = p.a3 * t2 * t6;
-    let t21 = p.a3 * t3 * t7;
-    let t22 = t17 + t18;
-    let t23 = p.a3 * t3 * t6;
-    let t24 = p.a3 * t2 * t7;
-    let t25 = t5 + t23 + t24;
-    let t26 = t0 * t2 * t6;
-    let t27 = t0 * t3 * t7;
-    let t28 = t26 - t27;
-    let t29 = -t0 * t2 * t7 - t0 * t3 * t6;
-    let t30 = p.d3 * t1;
-    let t31 = p.a3 * t0 * t2 * t6;
-    let t32 = p.a3 * t0 * t3 * t7;
-    let t33 = t14 + t30 + t31 - t32;
-    let t34 = t1 * t2 * t6;
-    let t35 = t1 * t3 * t7;
-    let t36 = t34 - t35;
-    let t37 = t1 * t2 * t7;
-    let t38 = t1 * t3 * t6;
-    let t39 = -t37 - t38;
-    let t40 = p.d3 * t0;
-    let t41 = p.a3 * t1 * t2 * t6;
-    let t42 = p.a3 * t1 * t3 * t7;
-    let t43 = t15 - t40 + t41 - t42;
-    let t44 = t2 * t6 * t8 - t3 * t7 * t8;
-    let t45 = t2 * t6 * t9;
-    let t46 = t3 * t7 * t9;
-    let t47 = t45 - t46;
-    let t48 = p.d4 * t2 * t7;
-    let t49 = p.d4 * t3 * t6;
-    let t50 = t4 + t20 - t21 - t48 - t49;
-    let t51 = t3 * t6 * t8;
-    let t52 = t2 * t7 * t8;
-    let t53 = t51 + t52;
-    let t54 = t3 * t6 * t9;
-    let t55 = t2 * t7 * t9;
-    let t56 = t54 + t55;
-    let t57 = p.d4 * t2 * t6;
-    let t58 = p.d4 * t3 * t7;
-    let t59 = t5 + t23 + t24 + t57 - t58;
-    let t60 = t1 * t9;
-    let t61 = t0 * t2 * t6 * t8;
-    let t62 = t0 * t3 * t7 * t8;
-    let t63 = t61 - t60 - t62;
-    let t64 = t1 * t8;
-    let t65 = t0 * t2 * t6 * t9;
-    let t66 = t0 * t3 * t7 * t9;
-    let t67 = t64 + t65 - t66;
-    let t68 = t14 + t30 + t31 - t32 - p.d4 * t0 * t2 * t7 - p.d4 * t0 * t3 * t6;
-    let t69 = t0 * t9;
-    let t70 = t1 * t2 * t6 * t8;
-    let t71 = t1 * t3 * t7 * t8;
-    let t72 = t69 + t70 - t71;
-    let t73 = t0 * t8;
-    let t74 = t1 * t2 * t6 * t9;
-    let t75 = t1 * t3 * t7 * t9;
-    let t76 = t74 - t73 - t75;
-    let t77 = p.d4 * t1 * t2 * t7;
-    let t78 = p.d4 * t1 * t3 * t6;
-    let t79 = t15 - t40 + t41 - t42 - t77 - t78;
-    let t80 = t2 * t6 * t8 * t10;
-    let t81 = t2 * t7 * t11;
-    let t82 = t3 * t6 * t11;
-    let t83 = t3 * t7 * t8 * t10;
-    let t84 = t80 - t81 - t82 - t83;
-    let t85 = t46 - t45;
-    let t86 = t3 * t7 * t8 * t11 - t2 * t6 * t8 * t11 - t2 * t7 * t10 - t3 * t6 * t10;
-    let t87 = t2 * t6 * t11;
-    let t88 = t2 * t7 * t8 * t10;
-    let t89 = t3 * t6 * t8 * t10;
-    let t90 = t3 * t7 * t11;
-    let t91 = t87 + t88 + t89 - t90;
-    let t92 = -t54 - t55;
-    let t93 = t2 * t6 * t10;
-    let t94 = t2 * t7 * t8 * t11;
-    let t95 = t3 * t6 * t8 * t11;
-    let t96 = t3 * t7 * t10;
-    let t97 = t93 - t94 - t95 - t96;
-    let t98 = t1 * t9 * t10;
-    let t99 = t0 * t2 * t6 * t8 * t10;
-    let t100 = t0 * t2 * t7 * t11;
-    let t101 = t0 * t3 * t6 * t11;
-    let t102 = t0 * t3 * t7 * t8 * t10;
-    let t103 = t99 - t98 - t100 - t101 - t102;
-    let t104 = t66 - t64 - t65;
-    let t105 = t1 * t9 * t11 - t0 * t2 * t6 * t8 * t11 - t0 * t2 * t7 * t10
-        - t0 * t3 * t6 * t10 + t0 * t3 * t7 * t8 * t11;
-    let t106 = t0 * t9 * t10;
-    let t107 = t1 * t2 * t6 * t8 * t10;
-    let t108 = t1 * t2 * t7 * t11;
-    let t109 = t1 * t3 * t6 * t11;
-    let t110 = t1 * t3 * t7 * t8 * t10;
-    let t111 = t106 + t107 - t108 - t109 - t110;
-    let t112 = t73 - t74 + t75;
-    let t113 = t0 * t9 * t11;
-    let t114 = t1 * t2 * t6 * t8 * t11;
-    let t115 = t1 * t2 * t7 * t10;
-    let t116 = t1 * t3 * t6 * t10;
-    let t117 = t1 * t3 * t7 * t8 * t11;
-    let t118 = t117 - t113 - t114 - t115 - t116;
-    let t119 = t9 * t10 * t12;
-    let t120 = t8 * t13;
-    let t121 = t119 + t120;
-    let t122 = -t119 - t120;
-    let t123 = t9 * t10 * t13 - t8 * t12;
-    let t124 = t2 * t6 * t8 * t10 * t12;
-    let t125 = t2 * t6 * t9 * t13;
-    let t126 = t2 * t7 * t11 * t12;
-    let t127 = t3 * t6 * t11 * t12;
-    let t128 = t3 * t7 * t8 * t10 * t12;
-    let t129 = t3 * t7 * t9 * t13;
-    let t130 = t124 - t125 - t126 - t127 - t128 + t129;
-    let t131 = t2 * t7 * t11 * t13 - t2 * t6 * t8 * t10 * t13 - t2 * t6 * t9 * t12
-        + t3 * t6 * t11 * t13 + t3 * t7 * t8 * t10 * t13 + t3 * t7 * t9 * t12;
-    let t132 = t2 * t6 * t11 * t12;
-    let t133 = t2 * t7 * t8 * t10 * t12;
-    let t134 = t2 * t7 * t9 * t13;
-    let t135 = t3 * t6 * t8 * t10 * t12;
-    let t136 = t3 * t6 * t9 * t13;
-    let t137 = t3 * t7 * t11 * t12;
-    let t138 = t132 + t133 - t134 + t135 - t136 - t137;
-    let t139 = t2 * t6 * t11 * t13;
-    let t140 = t2 * t7 * t8 * t10 * t13;
-    let t141 = t2 * t7 * t9 * t12;
-    let t142 = t3 * t6 * t8 * t10 * t13;
-    let t143 = t3 * t6 * t9 * t12;
-    let t144 = t3 * t7 * t11 * t13;
-    let t145 = t144 - t139 - t140 - t141 - t142 - t143;
-    let t146 = t0 * t2 * t6 * t8 * t10 * t12;
-    let t147 = t0 * t2 * t6 * t9 * t13;
-    let t148 = t0 * t2 * t7 * t11 * t12;
-    let t149 = t0 * t3 * t6 * t11 * t12;
-    let t150 = t0 * t3 * t7 * t8 * t10 * t12;
-    let t151 = t0 * t3 * t7 * t9 * t13;
-    let t152 = t1 * t8 * t13;
-    let t153 = t1 * t9 * t10 * t12;
-    let t154 = t146 - t147 - t148 - t149 - t150 + t151 - t152 - t153;
-    let t155 = t0 * t2 * t7 * t11 * t13 - t0 * t2 * t6 * t8 * t10 * t13
-        - t0 * t2 * t6 * t9 * t12 + t0 * t3 * t6 * t11 * t13
-        + t0 * t3 * t7 * t8 * t10 * t13 + t0 * t3 * t7 * t9 * t12 - t1 * t8 * t12
-        + t1 * t9 * t10 * t13;
-    let t156 = t0 * t8 * t13;
-    let t157 = t0 * t9 * t10 * t12;
-    let t158 = t1 * t2 * t6 * t8 * t10 * t12;
-    let t159 = t1 * t2 * t6 * t9 * t13;
-    let t160 = t1 * t2 * t7 * t11 * t12;
-    let t161 = t1 * t3 * t6 * t11 * t12;
-    let t162 = t1 * t3 * t7 * t8 * t10 * t12;
-    let t163 = t1 * t3 * t7 * t9 * t13;
-    let t164 = t156 + t157 + t158 - t159 - t160 - t161 - t162 + t163;
-    let t165 = t0 * t8 * t12;
-    let t166 = t0 * t9 * t10 * t13;
-    let t167 = t1 * t2 * t6 * t8 * t10 * t13;
-    let t168 = t1 * t2 * t6 * t9 * t12;
-    let t169 = t1 * t2 * t7 * t11 * t13;
-    let t170 = t1 * t3 * t6 * t11 * t13;
-    let t171 = t1 * t3 * t7 * t8 * t10 * t13;
-    let t172 = t1 * t3 * t7 * t9 * t12;
-    let t173 = t165 - t166 - t167 - t168 + t169 + t170 + t171 + t172;
-    let t174 = t29 * t33;
-    let t175 = t39 * t43;
-    let t176 = t16 * t25;
-    let t177 = p.a2 * t7;
-    let t178 = p.r3x + t28 * t33 + t36 * t43 + t22 * t25;
-    let t179 = p.r3z - t177;
-    let t180 = p.d3 * t2 * t6;
-    let t181 = p.d3 * t3 * t7;
-    let t182 = p.r3y * t2 * t6;
-    let t183 = p.r3y * t3 * t7;
-    let t184 = t180 - t181 - t182 + t183;
-    let t185 = t16 * t178 - t22 * t179;
-    let t186 = p.r3y * t2 * t7 - p.d3 * t2 * t7 - p.d3 * t3 * t6 + p.r3y * t3 * t6;
-    let t187 = p.a2 * t6;
-    let t188 = p.a3 + t187;
-    let t189 = p.a3 + p.r3x + t187;
-    let t190 = t177 - p.r3z;
-    let t191 = p.a3 + p.r3x;
-    let t192 = t63 * t68 + t72 * t79 + t53 * t59;
-    let t193 = t67 * t68 + t76 * t79 + t56 * t59;
-    let t194 = p.r4y + t29 * t68 + t39 * t79 + t16 * t59;
-    let t195 = t16 * t193 - t56 * t194;
-    let t196 = t56 * t192 - t53 * t193;
-    let t197 = t53 * t194;
-    let t198 = t16 * t192;
-    let t199 = t197 - t198;
-    let t200 = p.d4 * t8;
-    let t201 = p.r4y * t8;
-    let t202 = p.a2 * t7 * t8 - t200 - t201;
-    let t203 = p.a2 * t7 * t9;
-    let t204 = p.d4 * t9;
-    let t205 = p.r4y * t9;
-    let t206 = t203 - t204 - t205;
-    let t207 = -t200 - t201;
-    let t208 = -t204 - t205;
-    let t209 = t59 * t91;
-    let t210 = t68 * t103 + t79 * t111 + t209;
-    let t211 = t68 * t104 + t79 * t112 + t59 * t92;
-    let t212 = t68 * t105;
-    let t213 = t79 * t118;
-    let t214 = t59 * t97;
-    let t215 = t212 + t213 + t214;
-    let t216 = t92 * t215;
-    let t217 = t97 * t211;
-    let t218 = t216 - t217;
-    let t219 = t97 * t210 - t91 * t215;
-    let t220 = t91 * t211 - t92 * t210;
-    let t221 = p.d3 * t9 * t10;
-    let t222 = t209 + t50 * t84 - t221;
-    let t223 = -p.d3 * t8 - p.a2 * t6 * t9 - p.a3 * t9;
-    let t224 = t50 * t86;
-    let t225 = p.d3 * t9 * t11;
-    let t226 = t214 + t224 + t225;
-    let t227 = t8 * t226;
-    let t228 = t9 * t11 * t223;
-    let t229 = -t227 - t228;
-    let t230 = t9 * t11 * t222 + t9 * t10 * t226;
-    let t231 = t9 * t10 * t223;
-    let t232 = t8 * t222 - t231;
-    let t233 = p.a3 * t11;
-    let t234 = p.d4 * t8 * t10;
-    let t235 = t233 - t234;
-    let t236 = p.a3 * t10 + p.d4 * t8 * t11;
-    let t237 = t59 * t138;
-    let t238 = t68 * t154 + t79 * t164 + t237;
-    let t239 = t59 * t145;
-    let t240 = t68 * t155 + t79 * t173 + t239;
-    let t241 = p.r6z + t212 + t213 + t214;
-    let t242 = t145 * t241;
-    let t243 = t97 * t240;
-    let t244 = t242 - t243;
-    let t245 = t97 * t238 - t138 * t241;
-    let t246 = t138 * t240 - t145 * t238;
-    let t247 = t237 + t50 * t130 + p.d3 * t122;
-    let t248 = t239 + t50 * t131 + p.d3 * t123;
-    let t249 = p.r6z + t214 + t224 + t225;
-    let t250 = t123 * t249;
-    let t251 = t9 * t11 * t248;
-    let t252 = t250 - t251;
-    let t253 = t9 * t11 * t247 - t122 * t249;
-    let t254 = t122 * t248 - t123 * t247;
-    let t255 = p.a3 * t11 * t12;
-    let t256 = p.d4 * t8 * t10 * t12;
-    let t257 = p.d4 * t9 * t13;
-    let t258 = p.r6z * t8 * t12;
-    let t259 = p.r6z * t9 * t10 * t13;
-    let t260 = t255 - t256 + t257 - t258 + t259;
-    let t261 = p.d4 * t8 * t10 * t13 - p.a3 * t11 * t13 + p.d4 * t9 * t12
-        + p.r6z * t8 * t13 + p.r6z * t9 * t10 * t12;
-    let t262 = t35 - t34;
-    let t263 = t68 * t112;
-    let t264 = t40 - t15 - t41 + t42 + t77 + t78;
-    let t265 = t68 * t76;
-    let t266 = t263 + t67 * t264 + t67 * t79 + t265;
-    let t267 = t68 * (t37 + t38) + t29 * t264 + t29 * t79 + t39 * t68;
-    let t268 = t16 * t266 - t56 * t267;
-    let t269 = t71 - t69 - t70;
-    let t270 = t68 * t269 + t63 * t264 + t63 * t79 + t68 * t72;
-    let t271 = t56 * t270 - t53 * t266;
-    let t272 = t53 * t267 - t16 * t270;
-    let t273 = t105 * t264 + t68 * (t113 + t114 + t115 + t116 - t117) + t68 * t118
-        + t79 * t105;
-    let t274 = t263 + t265 + t104 * t264 + t79 * t104;
-    let t275 = t92 * t273 - t97 * t274;
-    let t276 = t108 - t106 - t107 + t109 + t110;
-    let t277 = t103 * t264 + t68 * t276 + t68 * t111 + t79 * t103;
-    let t278 = t97 * t277 - t91 * t273;
-    let t279 = t91 * t274 - t92 * t277;
-    let t280 = t155 * t264
-        + t68 * (t166 - t165 + t167 + t168 - t169 - t170 - t171 - t172) + t68 * t173
-        + t79 * t155;
-    let t281 = t145 * t273 - t97 * t280;
-    let t282 = t159 - t156 - t157 - t158 + t160 + t161 + t162 - t163;
-    let t283 = t154 * t264 + t68 * t282 + t68 * t164 + t79 * t154;
-    let t284 = t97 * t283 - t138 * t273;
-    let t285 = t138 * t280 - t145 * t283;
-    let t286 = p.m2 * (p.r2y * t3 - t4 - p.r2x * t2) * (t5 + p.r2x * t3 + p.r2y * t2);
-    let t287 = p.i2xx * t2 * t3;
-    let t288 = p.i2yy * t2 * t3;
-    let t289 = t184 * t186;
-    let t290 = t19 * t178;
-    let t291 = p.a2 * t0 * t3;
-    let t292 = p.a3 * t0 * t3 * t6;
-    let t293 = p.a3 * t0 * t2 * t7;
-    let t294 = p.a2 * t1 * t3;
-    let t295 = p.a3 * t1 * t3 * t6;
-    let t296 = p.a3 * t1 * t2 * t7;
-    let t297 = t16 * t179;
-    let t298 = t181 - t180 + t182 - t183;
-    let t299 = t186 * t298;
-    let t300 = p.m3
-        * (2.0 * t289
-            + 2.0 * t185
-                * (t290
-                    + t16
-                        * (t174 + t175 + t176 + t28 * (-t291 - t292 - t293)
-                            + t36 * (-t294 - t295 - t296) + (t4 + t20 - t21) * t22)
-                    - t297) + 2.0 * t299);
-    let t301 = p.i3xx * t16 * t22;
-    let t302 = p.i3zz * t16 * t19;
-    let t303 = t19 * t193;
-    let t304 = t0 * t3 * t6 * t9;
-    let t305 = t0 * t2 * t7 * t9;
-    let t306 = t68 * (-t304 - t305);
-    let t307 = p.d4 * t0 * t3 * t7;
-    let t308 = p.d4 * t0 * t2 * t6;
-    let t309 = t307 - t291 - t292 - t293 - t308;
-    let t310 = t1 * t3 * t6 * t9;
-    let t311 = t1 * t2 * t7 * t9;
-    let t312 = t79 * (-t310 - t311);
-    let t313 = p.d4 * t1 * t3 * t7;
-    let t314 = p.d4 * t1 * t2 * t6;
-    let t315 = t313 - t294 - t295 - t296 - t314;
-    let t316 = t47 * t59;
-    let t317 = t306 + t67 * t309 + t312 + t76 * t315 + t316 + t50 * t56;
-    let t318 = t47 * t194;
-    let t319 = t68 * (t27 - t26);
-    let t320 = t79 * t262;
-    let t321 = t19 * t59;
-    let t322 = t319 + t29 * t309 + t320 + t39 * t315 + t321 + t16 * t50;
-    let t323 = t303 + t16 * t317 - t318 - t56 * t322;
-    let t324 = t47 * t192;
-    let t325 = t68 * (-t0 * t3 * t6 * t8 - t0 * t2 * t7 * t8);
-    let t326 = t79 * (-t1 * t3 * t6 * t8 - t1 * t2 * t7 * t8);
-    let t327 = t44 * t59;
-    let t328 = t325 + t63 * t309 + t326 + t72 * t315 + t327 + t50 * t53;
-    let t329 = t44 * t193;
-    let t330 = t324 + t56 * t328 - t329 - t53 * t317;
-    let t331 = t44 * t194;
-    let t332 = t19 * t192;
-    let t333 = t331 + t53 * t322 - t332 - t16 * t328;
-    let t334 = p.m4 * (2.0 * t195 * t323 + 2.0 * t196 * t330 + 2.0 * t199 * t333);
-    let t335 = p.i4xx * t44 * t53;
-    let t336 = p.i4yy * t16 * t19;
-    let t337 = p.i4zz * t47 * t56;
-    let t338 = t85 * t215;
-    let t339 = t68
-        * (t0 * t3 * t6 * t8 * t11 + t0 * t3 * t7 * t10 - t0 * t2 * t6 * t10
-            + t0 * t2 * t7 * t8 * t11);
-    let t340 = t79
-        * (t1 * t3 * t6 * t8 * t11 + t1 * t3 * t7 * t10 - t1 * t2 * t6 * t10
-            + t1 * t2 * t7 * t8 * t11);
-    let t341 = t50 * t97;
-    let t342 = t59 * t86;
-    let t343 = t105 * t309 + t339 + t118 * t315 + t340 + t341 + t342;
-    let t344 = t86 * t211;
-    let t345 = t68 * (t304 + t305);
-    let t346 = t79 * (t310 + t311);
-    let t347 = t59 * t85;
-    let t348 = t104 * t309 + t345 + t112 * t315 + t346 + t50 * t92 + t347;
-    let t349 = t338 + t92 * t343 - t344 - t97 * t348;
-    let t350 = t86 * t210;
-    let t351 = t68
-        * (t0 * t3 * t7 * t11 - t0 * t3 * t6 * t8 * t10 - t0 * t2 * t6 * t11
-            - t0 * t2 * t7 * t8 * t10);
-    let t352 = t79
-        * (t1 * t3 * t7 * t11 - t1 * t3 * t6 * t8 * t10 - t1 * t2 * t6 * t11
-            - t1 * t2 * t7 * t8 * t10);
-    let t353 = t50 * t91;
-    let t354 = t59 * t84;
-    let t355 = t103 * t309 + t351 + t111 * t315 + t352 + t353 + t354;
-    let t356 = t84 * t215;
-    let t357 = t350 + t97 * t355 - t356 - t91 * t343;
-    let t358 = t84 * t211;
-    let t359 = t85 * t210;
-    let t360 = t358 + t91 * t348 - t359 - t92 * t355;
-    let t361 = p.m5 * (2.0 * t218 * t349 + 2.0 * t219 * t357 + 2.0 * t220 * t360);
-    let t362 = p.i5xx * t84 * t91;
-    let t363 = p.i5yy * t85 * t92;
-    let t364 = p.i5zz * t86 * t97;
-    let t365 = t131 * t241;
-    let t366 = t86 * t240;
-    let t367 = t68
-        * (t0 * t3 * t6 * t8 * t10 * t13 + t0 * t3 * t6 * t9 * t12
-            - t0 * t3 * t7 * t11 * t13 + t0 * t2 * t6 * t11 * t13
-            + t0 * t2 * t7 * t8 * t10 * t13 + t0 * t2 * t7 * t9 * t12);
-    let t368 = t79
-        * (t1 * t3 * t6 * t8 * t10 * t13 + t1 * t3 * t6 * t9 * t12
-            - t1 * t3 * t7 * t11 * t13 + t1 * t2 * t6 * t11 * t13
-            + t1 * t2 * t7 * t8 * t10 * t13 + t1 * t2 * t7 * t9 * t12);
-    let t369 = t50 * t145;
-    let t370 = t59 * t131;
-    let t371 = t155 * t309 + t367 + t173 * t315 + t368 + t369 + t370;
-    let t372 = t365 + t145 * t343 - t366 - t97 * t371;
-    let t373 = t86 * t238;
-    let t374 = t68
-        * (t0 * t3 * t6 * t9 * t13 - t0 * t3 * t6 * t8 * t10 * t12
-            + t0 * t3 * t7 * t11 * t12 - t0 * t2 * t6 * t11 * t12
-            - t0 * t2 * t7 * t8 * t10 * t12 + t0 * t2 * t7 * t9 * t13);
-    let t375 = t79
-        * (t1 * t3 * t6 * t9 * t13 - t1 * t3 * t6 * t8 * t10 * t12
-            + t1 * t3 * t7 * t11 * t12 - t1 * t2 * t6 * t11 * t12
-            - t1 * t2 * t7 * t8 * t10 * t12 + t1 * t2 * t7 * t9 * t13);
-    let t376 = t50 * t138;
-    let t377 = t59 * t130;
-    let t378 = t154 * t309 + t374 + t164 * t315 + t375 + t376 + t377;
-    let t379 = t130 * t241;
-    let t380 = t373 + t97 * t378 - t379 - t138 * t343;
-    let t381 = t130 * t240;
-    let t382 = t131 * t238;
-    let t383 = t381 + t138 * t371 - t382 - t145 * t378;
-    let t384 = p.m6 * (2.0 * t244 * t372 + 2.0 * t245 * t380 + 2.0 * t246 * t383);
-    let t385 = p.i6xx * t130 * t138;
-    let t386 = p.i6yy * t131 * t145;
-    let t387 = p.i6zz * t86 * t97;
-    let t388 = p.m3
-        * (2.0 * t289 + 2.0 * t299
-            + 2.0 * t185
-                * (t290 - t297
-                    + t16
-                        * (t174 + t175 + t176 + t28 * (-t292 - t293)
-                            + t36 * (-t295 - t296) + t22 * (t20 - t21))
-                    + p.a2 * t6 * t22));
-    let t389 = t307 - t292 - t293 - t308;
-    let t390 = t313 - t295 - t296 - t314;
-    let t391 = t20 - t21 - t48 - t49;
-    let t392 = t306 + t312 + t316 + t67 * t389 + t76 * t390 + t56 * t391;
-    let t393 = t319 + t320 + t321 + t29 * t389 + t39 * t390 + t16 * t391;
-    let t394 = t303 - t318 + t16 * t392 - t56 * t393;
-    let t395 = t325 + t326 + t327 + t63 * t389 + t72 * t390 + t53 * t391;
-    let t396 = t324 - t329 + t56 * t395 - t53 * t392;
-    let t397 = t331 - t332 + t53 * t393 - t16 * t395;
-    let t398 = p.m4 * (2.0 * t195 * t394 + 2.0 * t196 * t396 + 2.0 * t199 * t397);
-    let t399 = t97 * t391;
-    let t400 = t339 + t340 + t342 + t105 * t389 + t118 * t390 + t399;
-    let t401 = t345 + t346 + t347 + t104 * t389 + t112 * t390 + t92 * t391;
-    let t402 = t338 - t344 + t92 * t400 - t97 * t401;
-    let t403 = t91 * t391;
-    let t404 = t351 + t352 + t354 + t103 * t389 + t111 * t390 + t403;
-    let t405 = t350 - t356 + t97 * t404 - t91 * t400;
-    let t406 = t358 - t359 + t91 * t401 - t92 * t404;
-    let t407 = p.m5 * (2.0 * t218 * t402 + 2.0 * t219 * t405 + 2.0 * t220 * t406);
-    let t408 = t145 * t391;
-    let t409 = t367 + t368 + t370 + t155 * t389 + t173 * t390 + t408;
-    let t410 = t365 - t366 + t145 * t400 - t97 * t409;
-    let t411 = t138 * t391;
-    let t412 = t374 + t375 + t377 + t154 * t389 + t164 * t390 + t411;
-    let t413 = t373 - t379 + t97 * t412 - t138 * t400;
-    let t414 = t381 - t382 + t138 * t409 - t145 * t412;
-    let t415 = p.m6 * (2.0 * t244 * t410 + 2.0 * t245 * t413 + 2.0 * t246 * t414);
-    let t416 = t198 - t197;
-    let t417 = t56 * t211 - t92 * t193;
-    let t418 = t92 * t194 - t16 * t211;
-    let t419 = p.m4 * (2.0 * t195 * t416 + 2.0 * t196 * t417 + 2.0 * t199 * t418);
-    let t420 = p.i4xx * t53 * t92;
-    let t421 = p.i4zz * t53 * t56;
-    let t422 = -t51 - t52;
-    let t423 = t2 * t7 * t9 * t11 + t3 * t6 * t9 * t11;
-    let t424 = t59 * t423;
-    let t425 = t68 * (t1 * t8 * t11 + t0 * t2 * t6 * t9 * t11 - t0 * t3 * t7 * t9 * t11)
-        + t79 * (t1 * t2 * t6 * t9 * t11 - t0 * t8 * t11 - t1 * t3 * t7 * t9 * t11)
-        + t424;
-    let t426 = t68 * (t60 - t61 + t62) + t79 * t269 + t59 * t422;
-    let t427 = t215 * t422 + t92 * t425 - t211 * t423 - t97 * t426;
-    let t428 = -t2 * t7 * t9 * t10 - t3 * t6 * t9 * t10;
-    let t429 = t59 * t428;
-    let t430 = t68 * (t0 * t3 * t7 * t9 * t10 - t1 * t8 * t10 - t0 * t2 * t6 * t9 * t10)
-        + t79 * (t0 * t8 * t10 - t1 * t2 * t6 * t9 * t10 + t1 * t3 * t7 * t9 * t10)
-        + t429;
-    let t431 = t210 * t423 + t97 * t430 - t215 * t428 - t91 * t425;
-    let t432 = t211 * t428 + t91 * t426 - t210 * t422 - t92 * t430;
-    let t433 = p.m5 * (2.0 * t218 * t427 + 2.0 * t219 * t431 + 2.0 * t220 * t432);
-    let t434 = p.i5xx * t91 * t428;
-    let t435 = p.i5yy * t92 * t422;
-    let t436 = p.i5zz * t97 * t423;
-    let t437 = t2 * t7 * t9 * t10 * t13 - t2 * t7 * t8 * t12 + t3 * t6 * t9 * t10 * t13
-        - t3 * t6 * t8 * t12;
-    let t438 = t59 * t437;
-    let t439 = t68
-        * (t0 * t2 * t6 * t9 * t10 * t13 - t0 * t2 * t6 * t8 * t12
-            - t0 * t3 * t7 * t9 * t10 * t13 + t0 * t3 * t7 * t8 * t12 + t1 * t9 * t12
-            + t1 * t8 * t10 * t13)
-        + t79
-            * (t1 * t2 * t6 * t9 * t10 * t13 - t0 * t9 * t12 - t0 * t8 * t10 * t13
-                - t1 * t2 * t6 * t8 * t12 - t1 * t3 * t7 * t9 * t10 * t13
-                + t1 * t3 * t7 * t8 * t12) + t438;
-    let t440 = t241 * t437 + t145 * t425 - t240 * t423 - t97 * t439;
-    let t441 = -t2 * t7 * t9 * t10 * t12 - t2 * t7 * t8 * t13 - t3 * t6 * t9 * t10 * t12
-        - t3 * t6 * t8 * t13;
-    let t442 = t59 * t441;
-    let t443 = t68
-        * (t0 * t3 * t7 * t9 * t10 * t12 - t0 * t2 * t6 * t9 * t10 * t12
-            - t0 * t2 * t6 * t8 * t13 + t0 * t3 * t7 * t8 * t13 + t1 * t9 * t13
-            - t1 * t8 * t10 * t12)
-        + t79
-            * (t0 * t8 * t10 * t12 - t0 * t9 * t13 - t1 * t2 * t6 * t9 * t10 * t12
-                - t1 * t2 * t6 * t8 * t13 + t1 * t3 * t7 * t9 * t10 * t12
-                + t1 * t3 * t7 * t8 * t13) + t442;
-    let t444 = t238 * t423 + t97 * t443 - t241 * t441 - t138 * t425;
-    let t445 = t240 * t441 + t138 * t439 - t238 * t437 - t145 * t443;
-    let t446 = p.m6 * (2.0 * t244 * t440 + 2.0 * t245 * t444 + 2.0 * t246 * t445);
-    let t447 = p.i6xx * t138 * t441;
-    let t448 = p.i6yy * t145 * t437;
-    let t449 = p.i6zz * t97 * t423;
-    let t450 = t90 - t87 - t88 - t89;
-    let t451 = t59 * t450;
-    let t452 = t68 * (t98 - t99 + t100 + t101 + t102) + t79 * t276 + t451;
-    let t453 = t92 * t452 - t211 * t450;
-    let t454 = t210 * t450 - t91 * t452;
-    let t455 = t217 - t216;
-    let t456 = p.m5 * (2.0 * t218 * t453 + 2.0 * t219 * t454 + 2.0 * t220 * t455);
-    let t457 = p.i5xx * t91 * t97;
-    let t458 = p.i5zz * t97 * t450;
-    let t459 = t2 * t7 * t8 * t11 * t13 - t2 * t6 * t10 * t13 + t3 * t6 * t8 * t11 * t13
-        + t3 * t7 * t10 * t13;
-    let t460 = t59 * t459;
-    let t461 = t68
-        * (t0 * t2 * t6 * t8 * t11 * t13 + t0 * t2 * t7 * t10 * t13
-            + t0 * t3 * t6 * t10 * t13 - t0 * t3 * t7 * t8 * t11 * t13
-            - t1 * t9 * t11 * t13)
-        + t79
-            * (t0 * t9 * t11 * t13 + t1 * t2 * t6 * t8 * t11 * t13
-                + t1 * t2 * t7 * t10 * t13 + t1 * t3 * t6 * t10 * t13
-                - t1 * t3 * t7 * t8 * t11 * t13) + t460;
-    let t462 = t241 * t459 + t145 * t452 - t240 * t450 - t97 * t461;
-    let t463 = t2 * t6 * t10 * t12 - t2 * t7 * t8 * t11 * t12 - t3 * t6 * t8 * t11 * t12
-        - t3 * t7 * t10 * t12;
-    let t464 = t59 * t463;
-    let t465 = t68
-        * (t0 * t3 * t7 * t8 * t11 * t12 - t0 * t2 * t6 * t8 * t11 * t12
-            - t0 * t2 * t7 * t10 * t12 - t0 * t3 * t6 * t10 * t12 + t1 * t9 * t11 * t12)
-        + t79
-            * (t1 * t3 * t7 * t8 * t11 * t12 - t0 * t9 * t11 * t12
-                - t1 * t2 * t6 * t8 * t11 * t12 - t1 * t2 * t7 * t10 * t12
-                - t1 * t3 * t6 * t10 * t12) + t464;
-    let t466 = t238 * t450 + t97 * t465 - t241 * t463 - t138 * t452;
-    let t467 = t240 * t463 + t138 * t461 - t238 * t459 - t145 * t465;
-    let t468 = p.m6 * (2.0 * t244 * t462 + 2.0 * t245 * t466 + 2.0 * t246 * t467);
-    let t469 = p.i6xx * t138 * t463;
-    let t470 = p.i6yy * t145 * t459;
-    let t471 = p.i6zz * t97 * t450;
-    let t472 = t134 - t132 - t133 - t135 + t136 + t137;
-    let t473 = t59 * t472;
-    let t474 = t68 * (t147 - t146 + t148 + t149 + t150 - t151 + t152 + t153) + t79 * t282
-        + t473;
-    let t475 = t241 * t472 - t97 * t474;
-    let t476 = t243 - t242;
-    let t477 = t138 * t474 - t238 * t472;
-    let t478 = p.m6 * (2.0 * t244 * t475 + 2.0 * t245 * t476 + 2.0 * t246 * t477);
-    let t479 = p.i6xx * t138 * t145;
-    let t480 = p.i6yy * t145 * t472;
-    let t481 = t186 * t190;
-    let t482 = t189 * t298;
-    let t483 = p.i4xx * t9 * t44;
-    let t484 = p.i4zz * t8 * t47;
-    let t485 = t58 - t5 - t23 - t24 - t57;
-    let t486 = t50 * (t94 - t93 + t95 + t96);
-    let t487 = t341 + t342 + t86 * t485 + t486;
-    let t488 = t50 * t450;
-    let t489 = t353 + t354 + t84 * t485 + t488;
-    let t490 = t9 * t11 * t489 + t9 * t10 * t487;
-    let t491 = p.i5xx * t9 * t10 * t84;
-    let t492 = p.i5yy * t8 * t85;
-    let t493 = p.i5zz * t9 * t11 * t86;
-    let t494 = t50 * (t139 + t140 + t141 + t142 + t143 - t144);
-    let t495 = t369 + t370 + t131 * t485 + t494;
-    let t496 = t123 * t487 - t9 * t11 * t495;
-    let t497 = t50 * t472;
-    let t498 = t376 + t377 + t130 * t485 + t497;
-    let t499 = t9 * t11 * t498 - t122 * t487;
-    let t500 = t122 * t495 - t123 * t498;
-    let t501 = p.i6xx * t122 * t130;
-    let t502 = p.i6yy * t123 * t131;
-    let t503 = p.i6zz * t9 * t11 * t86;
-    let t504 = p.m3 * (t481 + t482 + p.a2 * t6 * t184 - p.a2 * t7 * t186);
-    let t505 = p.m4
-        * (t202 * t394 + p.a2 * t6 * t8 * t195 - p.a2 * t7 * t196 + t188 * t396
-            + t206 * t397 + p.a2 * t6 * t9 * t199);
-    let t506 = t58 - t23 - t24 - t57;
-    let t507 = t342 + t399 + t486 + t86 * t506;
-    let t508 = -t8 * t507 - p.a2 * t7 * t9 * t9 * t11;
-    let t509 = t354 + t403 + t488 + t84 * t506;
-    let t510 = t9 * t11 * t509 + t9 * t10 * t507;
-    let t511 = t8 * t509 - p.a2 * t7 * t9 * t9 * t10;
-    let t512 = p.m5
-        * (t229 * t402 + t218 * t508 + t230 * t405 + t219 * t510 + t232 * t406
-            + t220 * t511);
-    let t513 = t370 + t408 + t494 + t131 * t506;
-    let t514 = t123 * t507 - t9 * t11 * t513;
-    let t515 = t377 + t411 + t497 + t130 * t506;
-    let t516 = t9 * t11 * t515 - t122 * t507;
-    let t517 = t122 * t513 - t123 * t515;
-    let t518 = p.m6
-        * (t252 * t410 + t244 * t514 + t253 * t413 + t245 * t516 + t254 * t414
-            + t246 * t517);
-    let t519 = t204 - t203 + t205;
-    let t520 = p.m4
-        * (t202 * t416 + t195 * t519 + t188 * t417 + t206 * t418 + t199 * t202);
-    let t521 = p.i4xx * t8 * t53;
-    let t522 = p.i4xx * t9 * t92;
-    let t523 = p.i4zz * t9 * t56;
-    let t524 = p.i4zz * t8 * t53;
-    let t525 = t424 + t50 * (t2 * t6 * t9 * t11 - t3 * t7 * t9 * t11) + p.d3 * t8 * t11;
-    let t526 = p.d3 * t9 - p.a2 * t6 * t8 - p.a3 * t8;
-    let t527 = t9 * t226 - t8 * t525 - t8 * t11 * t223 - t9 * t11 * t526;
-    let t528 = t429 + t50 * (t3 * t7 * t9 * t10 - t2 * t6 * t9 * t10) - p.d3 * t8 * t10;
-    let t529 = t8 * t11 * t222 + t9 * t11 * t528 + t8 * t10 * t226 + t9 * t10 * t525;
-    let t530 = t8 * t528 - t8 * t10 * t223 - t9 * t10 * t526 - t9 * t222;
-    let t531 = p.m5
-        * (t229 * t427 + t218 * t527 + t230 * t431 + t219 * t529 + t232 * t432
-            + t220 * t530);
-    let t532 = p.i5xx * t8 * t10 * t91;
-    let t533 = p.i5xx * t9 * t10 * t428;
-    let t534 = p.i5yy * t9 * t92;
-    let t535 = p.i5yy * t8 * t422;
-    let t536 = p.i5zz * t8 * t11 * t97;
-    let t537 = p.i5zz * t9 * t11 * t423;
-    let t538 = t8 * t10 * t13 + t9 * t12;
-    let t539 = t438
-        + t50
-            * (t2 * t6 * t9 * t10 * t13 - t2 * t6 * t8 * t12 - t3 * t7 * t9 * t10 * t13
-                + t3 * t7 * t8 * t12) + p.d3 * t538;
-    let t540 = t249 * t538 + t123 * t525 - t8 * t11 * t248 - t9 * t11 * t539;
-    let t541 = t9 * t13 - t8 * t10 * t12;
-    let t542 = t442
-        + t50
-            * (t3 * t7 * t9 * t10 * t12 - t2 * t6 * t9 * t10 * t12 - t2 * t6 * t8 * t13
-                + t3 * t7 * t8 * t13) + p.d3 * t541;
-    let t543 = t8 * t11 * t247 + t9 * t11 * t542 - t249 * t541 - t122 * t525;
-    let t544 = t248 * t541 + t122 * t539 - t247 * t538 - t123 * t542;
-    let t545 = p.m6
-        * (t252 * t440 + t244 * t540 + t253 * t444 + t245 * t543 + t254 * t445
-            + t246 * t544);
-    let t546 = p.i6xx * t138 * t541;
-    let t547 = p.i6xx * t122 * t441;
-    let t548 = p.i6yy * t145 * t538;
-    let t549 = p.i6yy * t123 * t437;
-    let t550 = p.i6zz * t8 * t11 * t97;
-    let t551 = p.i6zz * t9 * t11 * t423;
-    let t552 = t221 + t451 + t50 * (t81 - t80 + t82 + t83);
-    let t553 = -t231 - t8 * t552;
-    let t554 = t9 * t10 * t222 + t9 * t10 * t552;
-    let t555 = t227 + t228;
-    let t556 = p.m5
-        * (t229 * t453 + t218 * t553 + t230 * t454 + t219 * t554 + t232 * t455
-            + t220 * t555);
-    let t557 = p.i5xx * t9 * t11 * t91;
-    let t558 = p.i5xx * t9 * t10 * t97;
-    let t559 = p.i5zz * t9 * t10 * t97;
-    let t560 = p.i5zz * t9 * t11 * t450;
-    let t561 = t460
-        + t50
-            * (t2 * t6 * t8 * t11 * t13 + t2 * t7 * t10 * t13 + t3 * t6 * t10 * t13
-                - t3 * t7 * t8 * t11 * t13) - p.d3 * t9 * t11 * t13;
-    let t562 = t123 * t552 - t9 * t11 * t13 * t249 - t9 * t10 * t248 - t9 * t11 * t561;
-    let t563 = t464
-        + t50
-            * (t3 * t7 * t8 * t11 * t12 - t2 * t6 * t8 * t11 * t12 - t2 * t7 * t10 * t12
-                - t3 * t6 * t10 * t12) + p.d3 * t9 * t11 * t12;
-    let t564 = t9 * t10 * t247 + t9 * t11 * t563 - t9 * t11 * t12 * t249 - t122 * t552;
-    let t565 = t9 * t11 * t12 * t248 + t122 * t561 + t9 * t11 * t13 * t247 - t123 * t563;
-    let t566 = p.m6
-        * (t252 * t462 + t244 * t562 + t253 * t466 + t245 * t564 + t254 * t467
-            + t246 * t565);
-    let t567 = p.i6xx * t9 * t11 * t12 * t138;
-    let t568 = p.i6xx * t122 * t463;
-    let t569 = p.i6yy * t9 * t11 * t13 * t145;
-    let t570 = p.i6yy * t123 * t459;
-    let t571 = p.i6zz * t9 * t10 * t97;
-    let t572 = p.i6zz * t9 * t11 * t450;
-    let t573 = t473 + t50 * (t125 - t124 + t126 + t127 + t128 - t129) + p.d3 * t121;
-    let t574 = t121 * t249 - t9 * t11 * t573;
-    let t575 = t251 - t250;
-    let t576 = t122 * t573 - t121 * t247;
-    let t577 = p.m6
-        * (t252 * t475 + t244 * t574 + t253 * t476 + t245 * t575 + t254 * t477
-            + t246 * t576);
-    let t578 = p.i6xx * t123 * t138;
-    let t579 = p.i6xx * t122 * t145;
-    let t580 = p.i6yy * t121 * t145;
-    let t581 = p.i6yy * t123 * t472;
-    let t582 = p.m3 * (t191 * t298 - p.r3z * t186);
-    let t583 = p.m4 * (t207 * t323 + p.a3 * t330 + t208 * t333);
-    let t584 = p.m5 * (t235 * t349 + p.d4 * t9 * t357 + t236 * t360);
-    let t585 = p.m6 * (t260 * t372 + t261 * t380 + t236 * t383);
-    let t586 = t204 + t205;
-    let t587 = p.m4
-        * (t207 * t416 + t195 * t586 + p.a3 * t417 + t208 * t418 + t199 * t207);
-    let t588 = p.m5
-        * (t235 * t427 + p.d4 * t9 * t10 * t218 + p.d4 * t8 * t219 + p.d4 * t9 * t431
-            + t236 * t432 - p.d4 * t9 * t11 * t220);
-    let t589 = p.d4 * t9 * t10 * t12 + p.d4 * t8 * t13 + p.r6z * t9 * t12
-        + p.r6z * t8 * t10 * t13;
-    let t590 = p.d4 * t8 * t12 - p.d4 * t9 * t10 * t13 - p.r6z * t9 * t13
-        + p.r6z * t8 * t10 * t12;
-    let t591 = p.m6
-        * (t260 * t440 + t244 * t589 + t261 * t444 + t245 * t590 - p.d4 * t9 * t11 * t246
-            + t236 * t445);
-    let t592 = t234 - t233;
-    let t593 = p.m5
-        * (t235 * t453 + t218 * t236 + p.d4 * t9 * t454 + t236 * t455 + t220 * t592);
-    let t594 = p.a3 * t10 * t12 + p.d4 * t8 * t11 * t12 - p.r6z * t9 * t11 * t13;
-    let t595 = -p.a3 * t10 * t13 - p.d4 * t8 * t11 * t13 - p.r6z * t9 * t11 * t12;
-    let t596 = p.m6
-        * (t260 * t462 + t244 * t594 + t261 * t466 + t245 * t595 + t246 * t592
-            + t236 * t467);
-    let t597 = t256 - t255 - t257 + t258 - t259;
-    let t598 = p.m6
-        * (t260 * t475 + t244 * t261 + t261 * t476 + t245 * t597 + t236 * t477);
-    let t599 = p.i4yy * t19;
-    let t600 = p.i5xx * t11 * t84;
-    let t601 = p.i5zz * t10 * t86;
-    let t602 = p.m6 * (-p.r6z * t11 * t13 * t372 - p.r6z * t11 * t12 * t380);
-    let t603 = p.i6xx * t11 * t12 * t130;
-    let t604 = p.i6yy * t11 * t13 * t131;
-    let t605 = p.i6zz * t10 * t86;
-    let t606 = p.m6 * (-p.r6z * t11 * t13 * t410 - p.r6z * t11 * t12 * t413);
-    let t607 = p.i5xx * t10 * t91;
-    let t608 = p.i5xx * t11 * t97;
-    let t609 = p.i5zz * t11 * t97;
-    let t610 = p.i5zz * t10 * t450;
-    let t611 = p.m6
-        * (-p.r6z * t10 * t13 * t244 - p.r6z * t11 * t13 * t462
-            - p.r6z * t10 * t12 * t245 - p.r6z * t11 * t12 * t466);
-    let t612 = p.i6xx * t10 * t12 * t138;
-    let t613 = p.i6xx * t11 * t12 * t463;
-    let t614 = p.i6yy * t10 * t13 * t145;
-    let t615 = p.i6yy * t11 * t13 * t459;
-    let t616 = p.i6zz * t11 * t97;
-    let t617 = p.i6zz * t10 * t450;
-    let t618 = p.m6
-        * (p.r6z * t11 * t13 * t245 - p.r6z * t11 * t12 * t244 - p.r6z * t11 * t13 * t475
-            - p.r6z * t11 * t12 * t476);
-    let t619 = p.i6xx * t11 * t13 * t138;
-    let t620 = p.i6xx * t11 * t12 * t145;
-    let t621 = p.i6yy * t11 * t12 * t145;
-    let t622 = p.i6yy * t11 * t13 * t472;
-    let t623 = p.i5yy * t85;
-    let t624 = p.m6 * (p.r6z * t13 * t380 - p.r6z * t12 * t372);
-    let t625 = p.i6xx * t13 * t130;
-    let t626 = p.i6yy * t12 * t131;
-    let t627 = p.m6 * (p.r6z * t13 * t413 - p.r6z * t12 * t410);
-    let t628 = p.i5yy * t422;
-    let t629 = p.m6 * (p.r6z * t13 * t444 - p.r6z * t12 * t440);
-    let t630 = p.i6xx * t13 * t441;
-    let t631 = p.i6yy * t12 * t437;
-    let t632 = p.m6
-        * (p.r6z * t13 * t244 - p.r6z * t12 * t475 + p.r6z * t12 * t245
-            + p.r6z * t13 * t476);
-    let t633 = p.i6xx * t12 * t138;
-    let t634 = p.i6xx * t13 * t145;
-    let t635 = p.i6yy * t13 * t145;
-    let t636 = p.i6yy * t12 * t472;
-    let t637 = p.i6zz * t3 * t6 * t10;
-    let t638 = p.i6zz * t3 * t7 * t8 * t11;
-    let t639 = p.i6zz * t2 * t6 * t8 * t11;
-    let t640 = p.i6zz * t2 * t7 * t10;
-    let t641 = p.i6zz * t2 * t7 * t9 * t11;
-    let t642 = p.i6zz * t3 * t6 * t9 * t11;
-    let t643 = p.i6zz * t2 * t6 * t11;
-    let t644 = p.i6zz * t2 * t7 * t8 * t10;
-    let t645 = p.i6zz * t3 * t6 * t8 * t10;
-    let t646 = p.i6zz * t3 * t7 * t11;
-    let t647 = p.m3 * (2.0 * p.a2 * t6 * t190 - 2.0 * p.a2 * t7 * t189);
-    let t648 = p.m4
-        * (2.0 * p.a2 * t6 * t8 * t202 - 2.0 * p.a2 * t7 * t188
-            + 2.0 * p.a2 * t6 * t9 * t206);
-    let t649 = p.m5 * (2.0 * t229 * t508 + 2.0 * t230 * t510 + 2.0 * t232 * t511);
-    let t650 = p.m6 * (2.0 * t252 * t514 + 2.0 * t253 * t516 + 2.0 * t254 * t517);
-    let t651 = p.m4 * (2.0 * t202 * t519 + 2.0 * t202 * t206);
-    let t652 = p.i4xx * t8 * t9;
-    let t653 = p.i4zz * t8 * t9;
-    let t654 = p.m5 * (2.0 * t229 * t527 + 2.0 * t230 * t529 + 2.0 * t232 * t530);
-    let t655 = p.i5xx * t8 * t9 * t10 * t10;
-    let t656 = p.i5yy * t8 * t9;
-    let t657 = p.i5zz * t8 * t9 * t11 * t11;
-    let t658 = p.m6 * (2.0 * t252 * t540 + 2.0 * t253 * t543 + 2.0 * t254 * t544);
-    let t659 = p.i6xx * t122 * t541;
-    let t660 = p.i6yy * t123 * t538;
-    let t661 = p.i6zz * t8 * t9 * t11 * t11;
-    let t662 = p.m5 * (2.0 * t229 * t553 + 2.0 * t230 * t554 + 2.0 * t232 * t555);
-    let t663 = p.i5xx * t9 * t9 * t10 * t11;
-    let t664 = p.i5zz * t9 * t9 * t10 * t11;
-    let t665 = p.m6 * (2.0 * t252 * t562 + 2.0 * t253 * t564 + 2.0 * t254 * t565);
-    let t666 = p.i6xx * t9 * t11 * t12 * t122;
-    let t667 = p.i6yy * t9 * t11 * t13 * t123;
-    let t668 = p.i6zz * t9 * t9 * t10 * t11;
-    let t669 = p.m6 * (2.0 * t252 * t574 + 2.0 * t253 * t575 + 2.0 * t254 * t576);
-    let t670 = p.i6xx * t122 * t123;
-    let t671 = p.i6yy * t121 * t123;
-    let t672 = p.m4 * (t207 * t519 + t202 * t586 + t202 * t208 + t206 * t207);
-    let t673 = p.m5
-        * (t235 * t527 + p.d4 * t9 * t10 * t229 + p.d4 * t8 * t230 + p.d4 * t9 * t529
-            + t236 * t530 - p.d4 * t9 * t11 * t232);
-    let t674 = p.m6
-        * (t260 * t540 + t252 * t589 + t261 * t543 + t253 * t590 - p.d4 * t9 * t11 * t254
-            + t236 * t544);
-    let t675 = p.m5
-        * (t235 * t553 + t229 * t236 + p.d4 * t9 * t554 + t236 * t555 + t232 * t592);
-    let t676 = p.m6
-        * (t260 * t562 + t252 * t594 + t261 * t564 + t253 * t595 + t254 * t592
-            + t236 * t565);
-    let t677 = p.m6
-        * (t260 * t574 + t252 * t261 + t261 * t575 + t253 * t597 + t236 * t576);
-    let t678 = p.m6 * (-p.r6z * t11 * t13 * t514 - p.r6z * t11 * t12 * t516);
-    let t679 = p.i5xx * t8 * t10 * t11;
-    let t680 = p.i5zz * t8 * t10 * t11;
-    let t681 = p.i6zz * t8 * t10 * t11;
-    let t682 = p.i5xx * t9 * t11 * t11;
-    let t683 = p.i5xx * t9 * t10 * t10;
-    let t684 = p.i5zz * t9 * t11 * t11;
-    let t685 = p.i5zz * t9 * t10 * t10;
-    let t686 = p.m6
-        * (-p.r6z * t10 * t13 * t252 - p.r6z * t11 * t13 * t562
-            - p.r6z * t10 * t12 * t253 - p.r6z * t11 * t12 * t564);
-    let t687 = p.i6xx * t10 * t12 * t122;
-    let t688 = p.i6xx * t9 * t11 * t11 * t12 * t12;
-    let t689 = p.i6yy * t10 * t13 * t123;
-    let t690 = p.i6yy * t9 * t11 * t11 * t13 * t13;
-    let t691 = p.i6zz * t9 * t11 * t11;
-    let t692 = p.i6zz * t9 * t10 * t10;
-    let t693 = p.m6
-        * (p.r6z * t11 * t13 * t253 - p.r6z * t11 * t12 * t252 - p.r6z * t11 * t13 * t574
-            - p.r6z * t11 * t12 * t575);
-    let t694 = p.i6xx * t11 * t13 * t122;
-    let t695 = p.i6xx * t11 * t12 * t123;
-    let t696 = p.i6yy * t11 * t12 * t123;
-    let t697 = p.i6yy * t11 * t13 * t121;
-    let t698 = p.m6 * (p.r6z * t13 * t516 - p.r6z * t12 * t514);
-    let t699 = p.i5yy * t9;
-    let t700 = p.m6 * (p.r6z * t13 * t543 - p.r6z * t12 * t540);
-    let t701 = p.i6xx * t13 * t541;
-    let t702 = p.i6yy * t12 * t538;
-    let t703 = p.i6xx * t9 * t11 * t12 * t13;
-    let t704 = p.i6yy * t9 * t11 * t12 * t13;
-    let t705 = p.m6
-        * (p.r6z * t13 * t252 - p.r6z * t12 * t574 + p.r6z * t12 * t253
-            + p.r6z * t13 * t575);
-    let t706 = p.i6xx * t12 * t122;
-    let t707 = p.i6xx * t13 * t123;
-    let t708 = p.i6yy * t13 * t123;
-    let t709 = p.i6yy * t12 * t121;
-    let t710 = p.i6zz * t8 * t11;
-    let t711 = p.i6zz * t9 * t10;
-    let t712 = p.m4 * (2.0 * t207 * t586 + 2.0 * t207 * t208);
-    let t713 = p.d4 * t9 * t11 * t236;
-    let t714 = p.m5
-        * (2.0 * p.d4 * t9 * t10 * t235 + 2.0 * p.d4 * p.d4 * t8 * t9 - 2.0 * t713);
-    let t715 = p.m6 * (2.0 * t260 * t589 - 2.0 * t713 + 2.0 * t261 * t590);
-    let t716 = t236 * t592;
-    let t717 = p.m5 * (2.0 * t235 * t236 + 2.0 * t716);
-    let t718 = p.m6 * (2.0 * t716 + 2.0 * t260 * t594 + 2.0 * t261 * t595);
-    let t719 = p.m6 * (2.0 * t260 * t261 + 2.0 * t261 * t597);
-    let t720 = p.d4 * p.m6 * p.r6z * t8 * t11;
-    let t721 = p.m6 * p.r6z * p.r6z * t9 * t11 * t11;
-    let t722 = p.m6 * p.r6z * p.r6z * t9 * t10 * t10;
-    let t723 = p.i6xx * t8 * t10 * t12 * t13;
-    let t724 = p.i6xx * t9 * t11 * t11;
-    let t725 = p.i6xx * t9 * t10 * t10;
-    let t726 = p.i6xx * t9 * t11 * t11 * t13 * t13;
-    let t727 = p.i6xx * t9 * t10 * t10 * t13 * t13;
-    let t728 = p.i6yy * t8 * t10 * t12 * t13;
-    let t729 = p.i6yy * t9 * t10 * t10 * t13 * t13;
-    let t730 = p.i6xx * t8 * t11 * t13 * t13;
-    let t731 = p.i6xx * t8 * t11 * t12 * t12;
-    let t732 = p.i6xx * t9 * t10 * t11 * t12 * t13;
-    let t733 = p.i6yy * t8 * t11 * t13 * t13;
-    let t734 = p.i6yy * t8 * t11 * t12 * t12;
-    let t735 = p.i6yy * t9 * t10 * t11 * t12 * t13;
-    let t736 = p.m6 * p.r6z * p.r6z * t9;
-    let t737 = p.i6xx * t9 * t13 * t13;
-    let t738 = p.i6yy * t9;
-    let t739 = p.i6yy * t9 * t13 * t13;
-    let t740 = p.i6xx * t8 * t12 * t13;
-    let t741 = p.i6xx * t9 * t10 * t13 * t13;
-    let t742 = p.i6xx * t9 * t10 * t12 * t12;
-    let t743 = p.i6yy * t8 * t12 * t13;
-    let t744 = p.i6yy * t9 * t10 * t13 * t13;
-    let t745 = p.i6yy * t9 * t10 * t12 * t12;
-    let t746 = p.i5xx * t10 * t11;
-    let t747 = p.i6yy * t10 * t11 * t13 * t13;
-    let t748 = p.m6 * p.r6z * p.r6z * t10 * t11;
-    let t749 = p.i5zz * t10 * t11;
-    let t750 = p.i6xx * t10 * t11;
-    let t751 = p.i6xx * t10 * t11 * t13 * t13;
-    let t752 = p.i6zz * t10 * t11;
-    let t753 = p.i6yy * t11 * t11 * t12 * t13;
-    let t754 = p.i6xx * t11 * t11 * t12 * t13;
-    let t755 = p.i6xx * t11 * t13 * t13;
-    let t756 = p.i6xx * t11 * t12 * t12;
-    let t757 = p.i6yy * t11 * t13 * t13;
-    let t758 = p.i6yy * t11 * t12 * t12;
-    let t759 = p.i6zz * t11;
-    let t760 = p.i6xx * t12 * t13;
-    let t761 = p.i6yy * t12 * t13;
-    let t762 = t286 + t287 - t288 + 0.5 * t300 + t301 + t302 + 0.5 * t334 + t335 + t336
-        + t337 + 0.5 * t361 + t362 + t363 + t364 + 0.5 * t384 + t385 + t386 + t387;
-    let t763 = t301 + t302 + t335 + t336 + t337 + t362 + t363 + t364 + t385 + t386 + t387
-        + 0.5 * t388 + 0.5 * t398 + 0.5 * t407 + 0.5 * t415;
-    let t764 = 0.5 * t419 + t420 + t421 + 0.5 * t433 + t434 + t435 + t436 + 0.5 * t446
-        + t447 + t448 + t449;
-    let t765 = 0.5 * t456 + t457 + t458 + 0.5 * t468 + t469 + t470 + t471;
-    let t766 = 0.5 * t478 + t479 + t480;
-    let t767 = t484 - t483 - t491 - t492 + t493 + t501 + t502 + t503 + 0.5 * t504
-        + 0.5 * t505 + 0.5 * t512 + 0.5 * t518 + 0.5 * t582 + 0.5 * t583 + 0.5 * t584
-        + 0.5 * t585;
-    let t768 = 0.5 * t520 - 0.5 * t521 - 0.5 * t522 - 0.5 * t523 + 0.5 * t524
-        + 0.5 * t531 - 0.5 * t532 - 0.5 * t533 + 0.5 * t534 - 0.5 * t535 + 0.5 * t536
-        + 0.5 * t537 + 0.5 * t545 + 0.5 * t546 + 0.5 * t547 + 0.5 * t548 + 0.5 * t549
-        + 0.5 * t550 + 0.5 * t551 + 0.5 * t599 + 0.5 * t600 + 0.5 * t601 + 0.5 * t602
-        + 0.5 * t603 - 0.5 * t604 + 0.5 * t605;
-    let t769 = 0.5 * t556 + 0.5 * t557 - 0.5 * t558 + 0.5 * t559 + 0.5 * t560
-        + 0.5 * t566 + 0.5 * t567 + 0.5 * t568 - 0.5 * t569 + 0.5 * t570 + 0.5 * t571
-        + 0.5 * t572 - 0.5 * t623 + 0.5 * t624 - 0.5 * t625 - 0.5 * t626;
-    let t770 = 0.5 * t577 + 0.5 * t578 + 0.5 * t579 + 0.5 * t580 + 0.5 * t581
-        - 0.5 * t637 + 0.5 * t638 - 0.5 * t639 - 0.5 * t640;
-    let t771 = 0.5 * t524 - 0.5 * t521 - 0.5 * t522 - 0.5 * t523 - 0.5 * t532
-        - 0.5 * t533 + 0.5 * t534 - 0.5 * t535 + 0.5 * t536 + 0.5 * t537 + 0.5 * t546
-        + 0.5 * t547 + 0.5 * t548 + 0.5 * t549 + 0.5 * t550 + 0.5 * t551 + 0.5 * t587
-        + 0.5 * t588 + 0.5 * t591 + 0.5 * t599 + 0.5 * t600 + 0.5 * t601 + 0.5 * t603
-        - 0.5 * t604 + 0.5 * t605 + 0.5 * t606;
-    let t772 = 0.5 * t557 - 0.5 * t558 + 0.5 * t559 + 0.5 * t560 + 0.5 * t567
-        + 0.5 * t568 - 0.5 * t569 + 0.5 * t570 + 0.5 * t571 + 0.5 * t572 + 0.5 * t593
-        + 0.5 * t596 - 0.5 * t623 - 0.5 * t625 - 0.5 * t626 + 0.5 * t627;
-    let t773 = 0.5 * t578 + 0.5 * t579 + 0.5 * t580 + 0.5 * t581 + 0.5 * t598
-        - 0.5 * t637 + 0.5 * t638 - 0.5 * t639 - 0.5 * t640;
-    let t774 = 0.5 * t607 + 0.5 * t608 - 0.5 * t609 + 0.5 * t610 + 0.5 * t611
-        + 0.5 * t612 + 0.5 * t613 - 0.5 * t614 - 0.5 * t615 - 0.5 * t616 + 0.5 * t617
-        - 0.5 * t628 + 0.5 * t629 - 0.5 * t630 - 0.5 * t631;
-    let t775 = 0.5 * t618 - 0.5 * t619 + 0.5 * t620 - 0.5 * t621 - 0.5 * t622
-        + 0.5 * t641 + 0.5 * t642;
-    let t776 = 0.5 * t632 - 0.5 * t633 - 0.5 * t634 + 0.5 * t635 - 0.5 * t636
-        - 0.5 * t643 - 0.5 * t644 - 0.5 * t645 + 0.5 * t646;
-    let t777 = 0.5 * t504 + 0.5 * t505 + 0.5 * t512 + 0.5 * t518 - 0.5 * t582
-        - 0.5 * t583 - 0.5 * t584 - 0.5 * t585;
-    let t778 = 0.5 * t520 - 0.5 * t521 - 0.5 * t522 - 0.5 * t523 + 0.5 * t524
-        + 0.5 * t531 - 0.5 * t532 - 0.5 * t533 + 0.5 * t534 - 0.5 * t535 + 0.5 * t536
-        + 0.5 * t537 + 0.5 * t545 + 0.5 * t546 + 0.5 * t547 + 0.5 * t548 + 0.5 * t549
-        + 0.5 * t550 + 0.5 * t551 - 0.5 * t599 - 0.5 * t600 - 0.5 * t601 - 0.5 * t602
-        - 0.5 * t603 + 0.5 * t604 - 0.5 * t605;
-    let t779 = 0.5 * t556 + 0.5 * t557 - 0.5 * t558 + 0.5 * t559 + 0.5 * t560
-        + 0.5 * t566 + 0.5 * t567 + 0.5 * t568 - 0.5 * t569 + 0.5 * t570 + 0.5 * t571
-        + 0.5 * t572 + 0.5 * t623 - 0.5 * t624 + 0.5 * t625 + 0.5 * t626;
-    let t780 = 0.5 * t577 + 0.5 * t578 + 0.5 * t579 + 0.5 * t580 + 0.5 * t581
-        + 0.5 * t637 - 0.5 * t638 + 0.5 * t639 + 0.5 * t640;
-    let t781 = 0.5 * t647 + 0.5 * t648 + 0.5 * t649 + 0.5 * t650;
-    let t782 = 0.5 * t651 + t652 - t653 + 0.5 * t654 + t655 - t656 + t657 + 0.5 * t658
-        + t659 + t660 + t661;
-    let t783 = 0.5 * t662 - t663 + t664 + 0.5 * t665 + t666 - t667 + t668;
-    let t784 = 0.5 * t669 + t670 + t671;
-    let t785 = t652 - t653 + t655 - t656 + t657 + t659 + t660 + t661 + 0.5 * t672
-        + 0.5 * t673 + 0.5 * t674 + 0.5 * t678;
-    let t786 = t664 - t663 + t666 - t667 + t668 + 0.5 * t675 + 0.5 * t676 + 0.5 * t698;
-    let t787 = t670 + t671 + 0.5 * t677;
-    let t788 = dq6 * t787;
-    let t789 = 0.5 * t682 - 0.5 * t683 - 0.5 * t684 + 0.5 * t685 + 0.5 * t686
-        + 0.5 * t687 + 0.5 * t688 - 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692
-        - 0.5 * t699 + 0.5 * t700 - 0.5 * t701 - 0.5 * t702;
-    let t790 = 0.5 * t693 - 0.5 * t694 + 0.5 * t695 - 0.5 * t696 - 0.5 * t697
-        + 0.5 * t710;
-    let t791 = 0.5 * t705 - 0.5 * t706 - 0.5 * t707 + 0.5 * t708 - 0.5 * t709
-        + 0.5 * t711;
-    let t792 = 0.5 * t582 - 0.5 * t504 - 0.5 * t505 - 0.5 * t512 - 0.5 * t518
-        + 0.5 * t583 + 0.5 * t584 + 0.5 * t585;
-    let t793 = 0.5 * t524 - 0.5 * t521 - 0.5 * t522 - 0.5 * t523 - 0.5 * t532
-        - 0.5 * t533 + 0.5 * t534 - 0.5 * t535 + 0.5 * t536 + 0.5 * t537 + 0.5 * t546
-        + 0.5 * t547 + 0.5 * t548 + 0.5 * t549 + 0.5 * t550 + 0.5 * t551 + 0.5 * t587
-        + 0.5 * t588 + 0.5 * t591 - 0.5 * t599 - 0.5 * t600 - 0.5 * t601 - 0.5 * t603
-        + 0.5 * t604 - 0.5 * t605 - 0.5 * t606;
-    let t794 = 0.5 * t557 - 0.5 * t558 + 0.5 * t559 + 0.5 * t560 + 0.5 * t567
-        + 0.5 * t568 - 0.5 * t569 + 0.5 * t570 + 0.5 * t571 + 0.5 * t572 + 0.5 * t593
-        + 0.5 * t596 + 0.5 * t623 + 0.5 * t625 + 0.5 * t626 - 0.5 * t627;
-    let t795 = 0.5 * t578 + 0.5 * t579 + 0.5 * t580 + 0.5 * t581 + 0.5 * t598
-        + 0.5 * t637 - 0.5 * t638 + 0.5 * t639 + 0.5 * t640;
-    let t796 = t652 - t653 + t655 - t656 + t657 + t659 + t660 + t661 + 0.5 * t672
-        + 0.5 * t673 + 0.5 * t674 - 0.5 * t678;
-    let t797 = t664 - t663 + t666 - t667 + t668 + 0.5 * t675 + 0.5 * t676 - 0.5 * t698;
-    let t798 = t652 - t653 + t655 - t656 + t657 + t659 + t660 + t661 + 0.5 * t712
-        + 0.5 * t714 + 0.5 * t715;
-    let t799 = t664 - t663 + t666 - t667 + t668 + 0.5 * t717 + 0.5 * t718;
-    let t800 = t670 + t671 + 0.5 * t719;
-    let t801 = 0.5 * t682 - 0.5 * t683 - 0.5 * t684 + 0.5 * t685 + 0.5 * t690
-        - 0.5 * t691 + 0.5 * t692 - 0.5 * t699 - p.d4 * p.m6 * p.r6z * t9 * t10
-        + 0.5 * t721 - 0.5 * t722 + 0.5 * t724 - 0.5 * t725 - 0.5 * t726 + 0.5 * t727
-        - 0.5 * t729 - 0.5 * t736 - 0.5 * t737 - 0.5 * t738 + 0.5 * t739;
-    let t802 = 0.5 * t710 + 0.5 * t730 - 0.5 * t731 + t732 - 0.5 * t733 + 0.5 * t734
-        - t735;
-    let t803 = 0.5 * t711 + t740 - 0.5 * t741 + 0.5 * t742 - t743 + 0.5 * t744
-        - 0.5 * t745;
-    let t804 = 0.5 * t521 - 0.5 * t520 + 0.5 * t522 + 0.5 * t523 - 0.5 * t524
-        - 0.5 * t531 + 0.5 * t532 + 0.5 * t533 - 0.5 * t534 + 0.5 * t535 - 0.5 * t536
-        - 0.5 * t537 - 0.5 * t545 - 0.5 * t546 - 0.5 * t547 - 0.5 * t548 - 0.5 * t549
-        - 0.5 * t550 - 0.5 * t551 + 0.5 * t599 + 0.5 * t600 + 0.5 * t601 + 0.5 * t602
-        + 0.5 * t603 - 0.5 * t604 + 0.5 * t605;
-    let t805 = 0.5 * t521 + 0.5 * t522 + 0.5 * t523 - 0.5 * t524 + 0.5 * t532
-        + 0.5 * t533 - 0.5 * t534 + 0.5 * t535 - 0.5 * t536 - 0.5 * t537 - 0.5 * t546
-        - 0.5 * t547 - 0.5 * t548 - 0.5 * t549 - 0.5 * t550 - 0.5 * t551 - 0.5 * t587
-        - 0.5 * t588 - 0.5 * t591 + 0.5 * t599 + 0.5 * t600 + 0.5 * t601 + 0.5 * t603
-        - 0.5 * t604 + 0.5 * t605 + 0.5 * t606;
-    let t806 = 0.5 * t607 + 0.5 * t608 - 0.5 * t609 + 0.5 * t610 + 0.5 * t611
-        + 0.5 * t612 + 0.5 * t613 - 0.5 * t614 - 0.5 * t615 - 0.5 * t616 + 0.5 * t617
-        + 0.5 * t628 - 0.5 * t629 + 0.5 * t630 + 0.5 * t631;
-    let t807 = 0.5 * t618 - 0.5 * t619 + 0.5 * t620 - 0.5 * t621 - 0.5 * t622
-        - 0.5 * t641 - 0.5 * t642;
-    let t808 = t653 - t652 - t655 + t656 - t657 - t659 - t660 - t661 - 0.5 * t672
-        - 0.5 * t673 - 0.5 * t674 + 0.5 * t678;
-    let t809 = 0.5 * t682 - 0.5 * t683 - 0.5 * t684 + 0.5 * t685 + 0.5 * t686
-        + 0.5 * t687 + 0.5 * t688 - 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692
-        + 0.5 * t699 - 0.5 * t700 + 0.5 * t701 + 0.5 * t702;
-    let t810 = 0.5 * t693 - 0.5 * t694 + 0.5 * t695 - 0.5 * t696 - 0.5 * t697
-        - 0.5 * t710;
-    let t811 = 0.5 * t682 - 0.5 * t683 - 0.5 * t684 + 0.5 * t685 + 0.5 * t690
-        - 0.5 * t691 + 0.5 * t692 + 0.5 * t699 + 0.5 * t721 - 0.5 * t722 - t723
-        + 0.5 * t724 - 0.5 * t725 - 0.5 * t726 + 0.5 * t727 + t728 - 0.5 * t729
-        + 0.5 * t736 + 0.5 * t737 + 0.5 * t738 - 0.5 * t739;
-    let t812 = 0.5 * t730 - 0.5 * t710 - 0.5 * t731 + t732 - 0.5 * t733 + 0.5 * t734
-        - t735;
-    let t813 = t746 + t747 + t748 - t749 + t750 - t751 - t752;
-    let t814 = t753 - t754;
-    let t815 = 0.5 * t755 - 0.5 * t756 - 0.5 * t757 + 0.5 * t758 - 0.5 * t759;
-    let t816 = 0.5 * t558 - 0.5 * t556 - 0.5 * t557 - 0.5 * t559 - 0.5 * t560
-        - 0.5 * t566 - 0.5 * t567 - 0.5 * t568 + 0.5 * t569 - 0.5 * t570 - 0.5 * t571
-        - 0.5 * t572 - 0.5 * t623 + 0.5 * t624 - 0.5 * t625 - 0.5 * t626;
-    let t817 = 0.5 * t558 - 0.5 * t557 - 0.5 * t559 - 0.5 * t560 - 0.5 * t567
-        - 0.5 * t568 + 0.5 * t569 - 0.5 * t570 - 0.5 * t571 - 0.5 * t572 - 0.5 * t593
-        - 0.5 * t596 - 0.5 * t623 - 0.5 * t625 - 0.5 * t626 + 0.5 * t627;
-    let t818 = 0.5 * t609 - 0.5 * t607 - 0.5 * t608 - 0.5 * t610 - 0.5 * t611
-        - 0.5 * t612 - 0.5 * t613 + 0.5 * t614 + 0.5 * t615 + 0.5 * t616 - 0.5 * t617
-        - 0.5 * t628 + 0.5 * t629 - 0.5 * t630 - 0.5 * t631;
-    let t819 = 0.5 * t632 - 0.5 * t633 - 0.5 * t634 + 0.5 * t635 - 0.5 * t636
-        + 0.5 * t643 + 0.5 * t644 + 0.5 * t645 - 0.5 * t646;
-    let t820 = t663 - t664 - t666 + t667 - t668 - 0.5 * t675 - 0.5 * t676 + 0.5 * t698;
-    let t821 = 0.5 * t683 - 0.5 * t682 + 0.5 * t684 - 0.5 * t685 - 0.5 * t686
-        - 0.5 * t687 - 0.5 * t688 + 0.5 * t689 - 0.5 * t690 + 0.5 * t691 - 0.5 * t692
-        - 0.5 * t699 + 0.5 * t700 - 0.5 * t701 - 0.5 * t702;
-    let t822 = 0.5 * t705 - 0.5 * t706 - 0.5 * t707 + 0.5 * t708 - 0.5 * t709
-        - 0.5 * t711;
-    let t823 = 0.5 * t683 - 0.5 * t682 + 0.5 * t684 - 0.5 * t685 - 0.5 * t690
-        + 0.5 * t691 - 0.5 * t692 - 0.5 * t699 - 0.5 * t721 + 0.5 * t722 + t723
-        - 0.5 * t724 + 0.5 * t725 + 0.5 * t726 - 0.5 * t727 - t728 + 0.5 * t729
-        - 0.5 * t736 - 0.5 * t737 - 0.5 * t738 + 0.5 * t739;
-    let t824 = t740 - 0.5 * t711 - 0.5 * t741 + 0.5 * t742 - t743 + 0.5 * t744
-        - 0.5 * t745;
-    let t825 = 0.5 * t755 - 0.5 * t756 - 0.5 * t757 + 0.5 * t758 + 0.5 * t759;
-    let t826 = t760 - t761;
-    let t827 = 0.5 * t638 - 0.5 * t577 - 0.5 * t578 - 0.5 * t579 - 0.5 * t580
-        - 0.5 * t581 - 0.5 * t637 - 0.5 * t639 - 0.5 * t640;
-    let t828 = 0.5 * t638 - 0.5 * t578 - 0.5 * t579 - 0.5 * t580 - 0.5 * t581
-        - 0.5 * t598 - 0.5 * t637 - 0.5 * t639 - 0.5 * t640;
-    let t829 = 0.5 * t619 - 0.5 * t618 - 0.5 * t620 + 0.5 * t621 + 0.5 * t622
-        + 0.5 * t641 + 0.5 * t642;
-    let t830 = 0.5 * t633 - 0.5 * t632 + 0.5 * t634 - 0.5 * t635 + 0.5 * t636
-        - 0.5 * t643 - 0.5 * t644 - 0.5 * t645 + 0.5 * t646;
-    let t831 = -t670 - t671 - 0.5 * t677;
-    let t832 = 0.5 * t694 - 0.5 * t693 - 0.5 * t695 + 0.5 * t696 + 0.5 * t697
-        + 0.5 * t710;
-    let t833 = 0.5 * t706 - 0.5 * t705 + 0.5 * t707 - 0.5 * t708 + 0.5 * t709
-        + 0.5 * t711;
-    let t834 = 0.5 * t710 - 0.5 * t730 + 0.5 * t731 - t732 + 0.5 * t733 - 0.5 * t734
-        + t735;
-    let t835 = 0.5 * t711 - t740 + 0.5 * t741 - 0.5 * t742 + t743 - 0.5 * t744
-        + 0.5 * t745;
-    let t836 = 0.5 * t756 - 0.5 * t755 + 0.5 * t757 - 0.5 * t758 - 0.5 * t759;
+    let t20 = t3 * t4 * t6;
+    let t21 = t2 * t7;
+    let t22 = t20 + t21;
+    let t23 = t3 * t4 * t7;
+    let t24 = t2 * t6;
+    let t25 = t24 - t23;
+    let t26 = t0 * t16;
+    let t27 = t1 * t22;
+    let t28 = t0 * t19;
+    let t29 = t1 * t25;
+    let t30 = t0 * t22;
+    let t31 = t1 * t16 + t30;
+    let t32 = t1 * t19;
+    let t33 = t0 * t25;
+    let t34 = p.a2 * t3;
+    let t35 = p.a3 + p.r3x;
+    let t36 = p.r3z * p.r3z;
+    let t37 = p.d3 * t5;
+    let t38 = p.a3 * t4;
+    let t39 = p.d4 - t34;
+    let t40 = p.d3 * t4;
+    let t41 = p.a3 * t5;
+    let t42 = t40 + t41;
+    let t43 = p.i6xx * t9 * t9;
+    let t44 = t9 * t9;
+    let t45 = p.a3 * p.m6 * p.r6z * t7;
+    let t46 = p.m6 * p.r6z * p.r6z;
+    let t47 = p.i6yy * t9 * t9;
+    let t48 = 1.0 - t44;
+    let t49 = p.i6xx * t48;
+    let t50 = p.i5xx - p.i5zz - p.i6zz + t46 + t47 + t49;
+    let t51 = t7 * t50;
+    let t52 = 2.0 * t44 - 1.0;
+    let t53 = p.i6xx * t52;
+    let t54 = 1.0 - 2.0 * t44;
+    let t55 = p.i6yy * t54;
+    let t56 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t53 + t55;
+    let t57 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t7 * t7 * t50 + t53 + t55;
+    let t58 = t5 * t57;
+    let t59 = p.i6yy - p.i6xx;
+    let t60 = t58 + 2.0 * t4 * t6 * t8 * t9 * t59;
+    let t61 = t5 * t60;
+    let t62 = p.i6xx * (t44 - 1.0);
+    let t63 = p.i5zz - p.i5xx + p.i6zz - t46 - t47 + t62;
+    let t64 = t7 * t63;
+    let t65 = p.a3 * p.m6 * p.r6z * t4;
+    let t66 = t64 + t65;
+    let t67 = t7 * t66;
+    let t68 = -p.m3 - p.m4 - p.m5 - p.m6;
+    let t69 = p.a3 * t68;
+    let t70 = p.m3 * p.r3x;
+    let t71 = p.a3 * (t69 - 2.0 * t70);
+    let t72 = p.d4 * (p.m4 + p.m5 + p.m6);
+    let t73 = p.m4 * p.r4y;
+    let t74 = p.m6 * p.r6z * t6;
+    let t75 = p.d4 * (t72 + 2.0 * t73 + 2.0 * t74);
+    let t76 = p.r3x * p.r3x;
+    let t77 = p.m3 * (t36 - t76);
+    let t78 = p.m4 * p.r4y * p.r4y;
+    let t79 = p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t46 + t47
+        + t49 + t61 + 2.0 * t67 + t71 + t75 + t77 + t78;
+    let t80 = t2 * t79;
+    let t81 = t6 * t63;
+    let t82 = p.d4 * p.m6 * p.r6z;
+    let t83 = t81 - t82;
+    let t84 = t4 * t83;
+    let t85 = p.i6xx - p.i6yy;
+    let t86 = t5 * t8 * t9 * t85;
+    let t87 = t84 + t86;
+    let t88 = p.m3 * p.r3z;
+    let t89 = t72 + t73 + t74 + t88;
+    let t90 = p.m3 * p.r3x * p.r3z;
+    let t91 = t7 * t87 + p.a3 * t89 + t90;
+    let t92 = t3 * t91;
+    let t93 = p.m6 * p.r6z * t4 * t7;
+    let t94 = t69 - t70 + t93;
+    let t95 = t80 + 2.0 * t92 + p.a2 * t94;
+    let t96 = p.i4xx - p.i4zz + p.i5xx - p.i5yy + t7 * t7 * t63 + p.i6xx * t54
+        + p.i6yy * t52;
+    let t97 = t4 * t6 * t8 * t9 * t85;
+    let t98 = t5 * t96 + 2.0 * t97;
+    let t99 = t51 - t65;
+    let t100 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
+    let t101 = p.d4 * (-p.m4 - p.m5 - p.m6);
+    let t102 = p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t46 - t47
+        + t62 - t78 + t5 * t98 + 2.0 * t7 * t99 + p.a3 * (2.0 * t70 + t100)
+        + p.d4 * (t101 - 2.0 * t73 - 2.0 * t74) + p.m3 * (t76 - t36);
+    let t103 = t2 * t91;
+    let t104 = t3 * t102 + 2.0 * t103 + p.a2 * t89;
+    let t105 = t0 * t95 + t1 * t104;
+    let t106 = t2 * t94;
+    let t107 = p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
+        - p.i6zz + t46 + t47 + t49 + t61 + 2.0 * t67 + t71 + t75 + t77 + t78
+        + p.a2
+            * (2.0 * t106 + p.a2 * (-p.m2 - p.m3 - p.m4 - p.m5 - p.m6)
+                - 2.0 * p.m2 * p.r2x) + p.m2 * (p.r2y * p.r2y - p.r2x * p.r2x);
+    let t108 = t82 + t6 * t50;
+    let t109 = t4 * t108;
+    let t110 = t5 * t8 * t9 * t59;
+    let t111 = t109 + t110;
+    let t112 = t7 * t111;
+    let t113 = t101 - t73 - t74 - t88;
+    let t114 = t2 * t113;
+    let t115 = p.a3 * t113;
+    let t116 = t112 - t90 + p.a2 * (t114 - p.m2 * p.r2y) + t115 - p.m2 * p.r2x * p.r2y;
+    let t117 = t3 * t79;
+    let t118 = t112 - t90 + t115;
+    let t119 = t70 - t93 + t100;
+    let t120 = p.m6 * p.r6z * (t37 - t38);
+    let t121 = t4 * t57;
+    let t122 = t5 * t6 * t8 * t9 * t85;
+    let t123 = t121 - t45 + 2.0 * t122;
+    let t124 = t6 * t8 * t9 * t59 + t5 * t123 + p.d3 * t94 + p.m3 * p.r3y * t35;
+    let t125 = t2 * t124;
+    let t126 = t5 * t108;
+    let t127 = t4 * t8 * t9 * t85;
+    let t128 = t126 + t127;
+    let t129 = p.m3 * p.r3y * p.r3z;
+    let t130 = t7 * t128 + p.d3 * t89 - t129;
+    let t131 = t3 * t124;
+    let t132 = t5 * t83;
+    let t133 = t4 * t8 * t9 * t59;
+    let t134 = t132 + t133;
+    let t135 = t129 + t7 * t134 + p.d3 * t113;
+    let t136 = t4 * t7 * t50 - p.a3 * p.m6 * p.r6z;
+    let t137 = t3 * t136;
+    let t138 = t2 * t83 + t137;
+    let t139 = t2 * t136;
+    let t140 = t139 + t3 * t108;
+    let t141 = t0 * t138 + t1 * t140;
+    let t142 = t0 * t3 * t56 + t1 * t2 * t56;
+    let t143 = p.i6xx * (t12 + t13) + p.i6yy * (-t12 - t13);
+    let t144 = t3 * t94;
+    let t145 = t23 - t24;
+    let t146 = t28 + t1 * t145;
+    let t147 = t17 + t18;
+    let t148 = t29 + t0 * t147;
+    let t149 = p.i6xx * t146 + p.i6yy * t148;
+    let t150 = t3 * t35;
+    let t151 = p.r3z * t2;
+    let t152 = t3 * t111;
+    let t153 = t51 + t120;
+    let t154 = t152 + t2 * t153 - p.a2 * p.m6 * p.r6z * t4;
+    let t155 = t2 * t111;
+    let t156 = t64 + p.m6 * p.r6z * (t38 - t37);
+    let t157 = t155 + t3 * t156;
+    let t158 = p.i4yy + p.i5zz + p.i6zz;
+    let t159 = -p.i4yy - p.i5zz - p.i6zz;
+    let t160 = p.i6yy * t48;
+    let t161 = p.i5yy + t43 + p.m6 * p.r6z * (p.r6z + p.d4 * t6) + t160;
+    let t162 = t3 * t161;
+    let t163 = -p.a2 - p.a3 * t2;
+    let t164 = t162 + p.m6 * p.r6z * t6 * t163;
+    let t165 = t2 * t161 + p.a3 * p.m6 * p.r6z * t3 * t6;
+    let t166 = -t20 - t21;
+    let t167 = t15 - t14;
+    let t168 = t1 * t167;
+    let t169 = t0 * t166 + t168;
+    let t170 = p.i6xx * t169 + p.i6yy * t31;
+    let t171 = t0 * t167;
+    let t172 = t81 + p.m6 * p.r6z * (t34 - p.d4);
+    let t173 = t0 * (2.0 * t3 * t105 + t1 * t107 + 2.0 * t0 * t116);
+    let t174 = t1 * (2.0 * t3 * (t0 * t104 - t1 * t95) + t0 * t107 - 2.0 * t1 * t116);
+    let t175 = t1
+        * (2.0 * t2 * t105
+            + 2.0 * t3 * (t0 * (2.0 * t103 - t117) + t1 * (t2 * t102 - 2.0 * t92))
+            - 2.0 * p.a2 * t1 * t3 * t94 - 2.0 * p.a2 * t0 * t3 * t113);
+    let t176 = t2 * (t117 + 2.0 * t2 * t118 + 2.0 * p.a2 * t113);
+    let t177 = t3 * (t80 - 2.0 * t3 * t118);
+    let t178 = t3 * t119;
+    let t179 = p.a2 * t3 * t119;
+    let t180 = t4 * t60;
+    let t181 = t5 * (t121 - 2.0 * t5 * t6 * t8 * t9 * t59);
+    let t182 = p.a3 * p.m6 * p.r6z * t5 * t7;
+    let t183 = t180 + t181 - 2.0 * t182;
+    let t184 = t127 - t132;
+    let t185 = t4 * t98;
+    let t186 = t5 * (t4 * t96 - 2.0 * t122);
+    let t187 = p.a2 * p.m6 * p.r6z * t2 * t5 * t7;
+    let t188 = t133 - t126;
+    let t189 = t1
+        * (2.0 * t3
+            * (t0 * (t2 * t183 + 2.0 * t3 * t7 * t184 - p.a2 * p.m6 * p.r6z * t5 * t7)
+                + t1 * (t3 * (2.0 * t182 + t185 + t186) + 2.0 * t2 * t7 * t184))
+            + t1 * (t180 + t181 - 2.0 * t182 - 2.0 * t187) + 2.0 * t0 * t7 * t188);
+    let t190 = t3 * (t3 * t183 + 2.0 * t2 * t7 * t188);
+    let t191 = p.m6 * p.r6z * t7 * t42;
+    let t192 = t6 * t7 * t50;
+    let t193 = t5 * (2.0 * t5 * t6 * t7 * t50 - 2.0 * t4 * t7 * t8 * t9 * t59);
+    let t194 = t6 * t66;
+    let t195 = t6 * t7 * t63;
+    let t196 = p.d4 * p.m6 * p.r6z * t7;
+    let t197 = t193 + 2.0 * t194 + 2.0 * t195 - 2.0 * t196;
+    let t198 = t6 * t87 - t45 - t4 * t7 * t7 * t63;
+    let t199 = t5 * (2.0 * t5 * t6 * t7 * t63 - 2.0 * t4 * t7 * t8 * t9 * t85);
+    let t200 = p.a2 * p.m6 * p.r6z * t7;
+    let t201 = p.m6 * p.r6z * t2 * t4 * t6;
+    let t202 = p.a2 * p.m6 * p.r6z * t2 * t4 * t6;
+    let t203 = t6 * t111;
+    let t204 = t4 * t7 * t7 * t50;
+    let t205 = t1
+        * (2.0 * t3
+            * (t0 * (t2 * t197 + 2.0 * t3 * t198 + p.a2 * p.m6 * p.r6z * t4 * t6)
+                + t1
+                    * (t3 * (2.0 * t192 + 2.0 * t196 + t199 + 2.0 * t6 * t99)
+                        + 2.0 * t2 * t198 - t200))
+            + t1 * (t193 + 2.0 * t194 + 2.0 * t195 - 2.0 * t196 + 2.0 * t202)
+            + 2.0 * t0 * (t45 + t203 - t204 + p.a2 * p.m6 * p.r6z * t2 * t7));
+    let t206 = t3 * (2.0 * t200 + t3 * t197 + 2.0 * t2 * (t45 + t203 - t204));
+    let t207 = t6 * (t51 + 2.0 * t120);
+    let t208 = p.i6yy * t8 * t9;
+    let t209 = p.i6xx * t8 * t9;
+    let t210 = 2.0 * t208 - 2.0 * t209;
+    let t211 = t7 * t7 * t210;
+    let t212 = 4.0 * t209 - 4.0 * t208 + t211;
+    let t213 = 2.0 * t209 - 2.0 * t208;
+    let t214 = t7 * t7 * t213;
+    let t215 = 2.0 * t208 - 2.0 * t209
+        + t5
+            * (t5 * t212 - 2.0 * t4 * t6 * t9 * t9 * t59 + 2.0 * t4 * t6 * t8 * t8 * t59)
+        + 2.0 * t214;
+    let t216 = t4 * t6 * t213 - t5 * t9 * t9 * t85 + t5 * t8 * t8 * t85;
+    let t217 = t5
+        * (t5 * (4.0 * t208 - 4.0 * t209 + t214) - 2.0 * t4 * t6 * t9 * t9 * t85
+            + 2.0 * t4 * t6 * t8 * t8 * t85);
+    let t218 = t4 * t6 * t210 - t5 * t9 * t9 * t59 + t5 * t8 * t8 * t59;
+    let t219 = t1
+        * (2.0 * t3
+            * (t0 * (t2 * t215 + 2.0 * t3 * t7 * t216)
+                + t1
+                    * (t3 * (2.0 * t209 - 2.0 * t208 + 2.0 * t211 + t217)
+                        + 2.0 * t2 * t7 * t216)) + t1 * t215 + 2.0 * t0 * t7 * t218);
+    let t220 = t3 * (t3 * t215 + 2.0 * t2 * t7 * t218);
+    let t221 = t1 * (t2 * t130 - t131);
+    let t222 = t0 * (t125 - t3 * t135);
+    let t223 = t4 * t123 + t5 * (2.0 * t97 - t58) - p.d3 * p.m6 * p.r6z * t5 * t7;
+    let t224 = t1 * (t2 * t223 + t3 * t7 * (t109 - t86) - p.a2 * p.m6 * p.r6z * t4 * t7);
+    let t225 = t84 - t110;
+    let t226 = t0 * (t3 * t223 + t2 * t7 * t225);
+    let t227 = p.a3 * p.m6 * p.r6z * t6;
+    let t228 = t5 * t7 * t8 * t9 * t85;
+    let t229 = t5 * (2.0 * t4 * t6 * t7 * t50 - t227 - 2.0 * t228) - t7 * t8 * t9 * t59
+        + p.d3 * p.m6 * p.r6z * t4 * t6;
+    let t230 = p.d3 * p.m6 * p.r6z * t7;
+    let t231 = t1
+        * (t2 * t229 + t3 * (t6 * t128 - t5 * t7 * t7 * t50 - t230)
+            - p.a2 * p.m6 * p.r6z * t5 * t6);
+    let t232 = t6 * t134;
+    let t233 = t5 * t7 * t7 * t63;
+    let t234 = t0 * (t3 * t229 + t2 * (t230 + t232 - t233));
+    let t235 = t5 * t6 * t9 * t9 * t85;
+    let t236 = t5 * t6 * t8 * t8 * t85;
+    let t237 = t6 * t8 * t8 * t59 - t6 * t9 * t9 * t59
+        + t5 * (t4 * t212 - 2.0 * t235 + 2.0 * t236);
+    let t238 = t1
+        * (t2 * t237
+            + t3 * t7 * (t5 * t6 * t210 - t4 * t9 * t9 * t85 + t4 * t8 * t8 * t85));
+    let t239 = t5 * t6 * t213 - t4 * t9 * t9 * t59 + t4 * t8 * t8 * t59;
+    let t240 = t7 * t239;
+    let t241 = t0 * (t3 * t237 + t2 * t7 * t239);
+    let t242 = t4 * (t0 * t2 * t56 - t1 * t3 * t56);
+    let t243 = t5 * t6 * t8 * t9 * (p.i6xx * (t10 - t11) + p.i6yy * (t11 - t10));
+    let t244 = t5 * (t7 * (t0 * t140 - t1 * t138) + t242 + 2.0 * t243);
+    let t245 = p.d3 * (t0 * (t106 + t3 * t89) - t1 * (t114 + t144));
+    let t246 = t0 * t145;
+    let t247 = t1 * t147;
+    let t248 = t8 * t9 * (p.i6xx * (t246 - t32) + p.i6yy * (t33 - t247));
+    let t249 = t0 * (t2 * t35 - p.r3z * t3);
+    let t250 = p.m3 * p.r3y * (t249 - t1 * (t150 + t151));
+    let t251 = t8 * t9 * (p.i6xx * (t246 + t247) + p.i6yy * (t32 + t33));
+    let t252 = t4 * (t7 * t141 + t4 * t142 + 2.0 * t5 * t6 * t8 * t9 * t143);
+    let t253 = t5
+        * (t7 * (-t0 * t3 * t5 * t7 * t50 - t1 * t2 * t5 * t7 * t50) - t5 * t142
+            + 2.0 * t4 * t6 * t8 * t9 * t143);
+    let t254 = p.d3
+        * (-p.m6 * p.r6z * t0 * t3 * t5 * t7 - p.m6 * p.r6z * t1 * t2 * t5 * t7);
+    let t255 = t0 * t2 * t5 * t7;
+    let t256 = t1 * t3 * t5 * t7;
+    let t257 = t8 * t9 * (p.i6xx * (t255 - t256) + p.i6yy * (t256 - t255));
+    let t258 = t5
+        * (t6 * t141
+            + t7
+                * (t0 * (t3 * t4 * t6 * t50 - t2 * t7 * t63)
+                    + t1 * (t2 * t4 * t6 * t50 - t3 * t7 * t50))
+            - 2.0 * t5 * t7 * t8 * t9 * t143);
+    let t259 = p.m6 * p.r6z * t3 * t7;
+    let t260 = p.d3
+        * (t0 * (p.m6 * p.r6z * t2 * t7 + p.m6 * p.r6z * t3 * t4 * t6)
+            + t1 * (t201 - t259));
+    let t261 = t1 * t166;
+    let t262 = 4.0 * t209 - 4.0 * t208;
+    let t263 = t5
+        * (t7
+            * (t0 * (t2 * t6 * t213 + t3 * t4 * t7 * t210)
+                + t1 * (t2 * t4 * t7 * t210 + t3 * t6 * t210))
+            + t4 * (t0 * t3 * t262 + t1 * t2 * t262) - 2.0 * t5 * t6 * t9 * t9 * t143
+            + 2.0 * t5 * t6 * t8 * t8 * t143);
+    let t264 = t9 * t9 * t149;
+    let t265 = t8 * t8 * t149;
+    let t266 = t7 * (t0 * t157 - t1 * t154);
+    let t267 = t1 * t2 * t158;
+    let t268 = t0 * t3 * t159;
+    let t269 = t7 * (t0 * (t155 - t3 * t153) + t1 * (t2 * t156 - t152));
+    let t270 = t0 * t3 * t158;
+    let t271 = t1 * t2 * t159;
+    let t272 = t6 * (t0 * t154 + t1 * t157);
+    let t273 = t7
+        * (t0 * (t2 * t6 * t50 - t3 * t4 * t7 * t50)
+            + t1 * (t3 * t6 * t63 - t2 * t4 * t7 * t50));
+    let t274 = t7
+        * (t0 * (t3 * t218 + t2 * t7 * t210) + t1 * (t2 * t218 + t3 * t7 * t213));
+    let t275 = t0 * t165;
+    let t276 = t5 * (t275 - t1 * t164);
+    let t277 = t8 * t9 * (p.i6xx * (t171 - t261) + p.i6yy * (t26 - t27));
+    let t278 = p.d3 * p.m6 * p.r6z * (t30 - t168);
+    let t279 = t5 * (t275 + t1 * (p.a3 * p.m6 * p.r6z * t2 * t6 - t162));
+    let t280 = p.d3 * p.m6 * p.r6z * t31;
+    let t281 = t4 * (t0 * t164 + t1 * t165);
+    let t282 = t0 * t3 * t5 * t6;
+    let t283 = t1 * t2 * t5 * t6;
+    let t284 = t8 * t9 * (p.i6xx * (t282 + t283) + p.i6yy * (-t282 - t283));
+    let t285 = p.d3 * p.m6 * p.r6z * (t0 * t2 * t5 * t6 - t1 * t3 * t5 * t6);
+    let t286 = t5 * (t0 * t3 * t213 + t1 * t2 * t213);
+    let t287 = t9 * t9 * t170;
+    let t288 = t8 * t8 * t170;
+    let t289 = p.i6zz * (t28 - t29);
+    let t290 = p.i6zz * t146;
+    let t291 = p.i6zz * (t1 * t2 * t5 * t7 + t0 * t3 * t5 * t7);
+    let t292 = p.i6zz * t169;
+    let t293 = 2.0 * t114 - 2.0 * t178;
+    let t294 = p.a2 * (2.0 * t259 - 2.0 * t201);
+    let t295 = p.a3 * p.m6 * p.r6z * t4 * t6;
+    let t296 = p.a2 * (t259 - t201);
+    let t297 = t6 * (t133 + t5 * t172);
+    let t298 = p.a2 * p.m6 * p.r6z * t3 * t7;
+    let t299 = t5 * (p.i5yy + t43 + t160 + p.m6 * p.r6z * (p.r6z + t6 * t39));
+    let t300 = t4 * t213;
+    let t301 = p.i6zz * t4 * t7;
+    let t302 = p.i6zz * t5 * t6;
+    let t303 = t5 * t161;
+    let t304 = t7 * t9 * t9 * t59;
+    let t305 = t7 * t8 * t8 * t59;
+    let t306 = p.i6zz * t7;
+    let t307 = 0.5 * t173 + 0.5 * t174;
+    let t308 = 0.5 * t175 + 0.5 * t176 + 0.5 * t177 - t179;
+    let t309 = t187 + 0.5 * t189 + 0.5 * t190 + t191;
+    let t310 = 0.5 * t192 - t202 + 0.5 * t205 + 0.5 * t206 + 0.5 * t207;
+    let t311 = 0.5 * t211 + 0.5 * t219 + 0.5 * t220;
+    let t312 = 0.5 * t221 + 0.5 * t222 + 0.5 * t244 + 0.5 * t245 + 0.5 * t248
+        + 0.5 * t250;
+    let t313 = 0.5 * t224 + 0.5 * t226 + 0.5 * t266 - 0.5 * t267 + 0.5 * t268;
+    let t314 = 0.5 * t231 + 0.5 * t234 + 0.5 * t276 + 0.5 * t277 + 0.5 * t278;
+    let t315 = 0.5 * t238 + 0.5 * t241 + 0.5 * t289;
+    let t316 = 0.5 * t252 + 0.5 * t253 + 0.5 * t254 + 0.5 * t257 + 0.5 * t269
+        - 0.5 * t270 + 0.5 * t271;
+    let t317 = 0.5 * t258 + 0.5 * t260
+        + t8 * t9 * (p.i6xx * (t27 + t171) + p.i6yy * (t26 + t261)) + 0.5 * t279
+        + 0.5 * t280;
+    let t318 = 0.5 * t263 - 0.5 * t264 + 0.5 * t265 + 0.5 * t290;
+    let t319 = 0.5 * t272 + 0.5 * t273 + 0.5 * t281 + 0.5 * t284 + 0.5 * t285;
+    let t320 = 0.5 * t274 + 0.5 * t291;
+    let t321 = 0.5 * t286 - 0.5 * t287 + 0.5 * t288 + 0.5 * t292;
+    let t322 = 0.5 * t221 + 0.5 * t222 - 0.5 * t244 - 0.5 * t245 - 0.5 * t248
+        - 0.5 * t250;
+    let t323 = 0.5 * t224 + 0.5 * t226 - 0.5 * t266 + 0.5 * t267 - 0.5 * t268;
+    let t324 = 0.5 * t231 + 0.5 * t234 - 0.5 * t276 - 0.5 * t277 - 0.5 * t278;
+    let t325 = 0.5 * t238 + 0.5 * t241 - 0.5 * t289;
+    let t326 = t182 + 0.5 * t185 + 0.5 * t186 + t187;
+    let t327 = dq4 * t326;
+    let t328 = 0.5 * t199 - t196 + 0.5 * t294 - t295;
+    let t329 = t209 - t208 + 0.5 * t217;
+    let t330 = dq6 * t329;
+    let t331 = dq2 * p.a2 * t293;
+    let t332 = 0.5 * t199 - t196 - 0.5 * t202 - t295 + 0.5 * t296 + 0.5 * t298;
+    let t333 = 0.5 * t97 - 0.5 * t233 + 0.5 * t297 - 0.5 * t299;
+    let t334 = 0.5 * t240 + 0.5 * t301;
+    let t335 = dq6 * t334;
+    let t336 = 0.5 * t236 - 0.5 * t235 + 0.5 * t300 + 0.5 * t302;
+    let t337 = dq6 * t336;
+    let t338 = dq2 * t329;
+    let t339 = dq3 * t329;
+    let t340 = dq4 * t334;
+    let t341 = dq5 * t336;
+    let t342 = 0.5 * t244 - 0.5 * t221 - 0.5 * t222 + 0.5 * t245 + 0.5 * t248
+        + 0.5 * t250;
+    let t343 = 0.5 * t252 + 0.5 * t253 + 0.5 * t254 + 0.5 * t257 - 0.5 * t269
+        + 0.5 * t270 - 0.5 * t271;
+    let t344 = 0.5 * t258 + 0.5 * t260 - 0.5 * t279 - 0.5 * t280;
+    let t345 = 0.5 * t263 - 0.5 * t264 + 0.5 * t265 - 0.5 * t290;
+    let t346 = t182 + 0.5 * t185 + 0.5 * t186;
+    let t347 = dq4 * t346;
+    let t348 = 0.5 * t199 - t196 + 0.5 * t202 - t295 + 0.5 * t296 - 0.5 * t298;
+    let t349 = 0.5 * t199 - t196 - t295;
+    let t350 = 0.5 * t97 + 0.5 * t232 - 0.5 * t233 - 0.5 * t303;
+    let t351 = 0.5 * t266 - 0.5 * t224 - 0.5 * t226 - 0.5 * t267 + 0.5 * t268;
+    let t352 = 0.5 * t269 - 0.5 * t252 - 0.5 * t253 - 0.5 * t254 - 0.5 * t257
+        - 0.5 * t270 + 0.5 * t271;
+    let t353 = 0.5 * t272 + 0.5 * t273 - 0.5 * t281 - 0.5 * t284 - 0.5 * t285;
+    let t354 = 0.5 * t274 - 0.5 * t291;
+    let t355 = -t182 - 0.5 * t185 - 0.5 * t186;
+    let t356 = dq3 * t355;
+    let t357 = 0.5 * t297 - 0.5 * t97 - 0.5 * t233 + 0.5 * t299;
+    let t358 = 0.5 * t240 - 0.5 * t301;
+    let t359 = dq6 * t358;
+    let t360 = 0.5 * t232 - 0.5 * t97 - 0.5 * t233 + 0.5 * t303;
+    let t361 = dq4 * t6 * t7 * t50;
+    let t362 = 0.5 * t305 - 0.5 * t304 - 0.5 * t306;
+    let t363 = dq4 * t7 * t7 * t210;
+    let t364 = 0.5 * t276 - 0.5 * t231 - 0.5 * t234 + 0.5 * t277 + 0.5 * t278;
+    let t365 = 0.5 * t279 - 0.5 * t258 - 0.5 * t260 + 0.5 * t280;
+    let t366 = 0.5 * t281 - 0.5 * t272 - 0.5 * t273 + 0.5 * t284 + 0.5 * t285;
+    let t367 = 0.5 * t286 - 0.5 * t287 + 0.5 * t288 - 0.5 * t292;
+    let t368 = t196 - 0.5 * t199 - 0.5 * t202 + t295 - 0.5 * t296 + 0.5 * t298;
+    let t369 = 0.5 * t97 + 0.5 * t233 - 0.5 * t297 - 0.5 * t299;
+    let t370 = 0.5 * t236 - 0.5 * t235 + 0.5 * t300 - 0.5 * t302;
+    let t371 = dq6 * t370;
+    let t372 = 0.5 * t97 - 0.5 * t232 + 0.5 * t233 - 0.5 * t303;
+    let t373 = 0.5 * t305 - 0.5 * t304 + 0.5 * t306;
+    let t374 = t209 - t208;
+    let t375 = 0.5 * t289 - 0.5 * t238 - 0.5 * t241;
+    let t376 = 0.5 * t264 - 0.5 * t263 - 0.5 * t265 + 0.5 * t290;
+    let t377 = 0.5 * t291 - 0.5 * t274;
+    let t378 = 0.5 * t287 - 0.5 * t286 - 0.5 * t288 + 0.5 * t292;
+    let t379 = t208 - t209 - 0.5 * t217;
+    let t380 = dq2 * t379;
+    let t381 = dq3 * t379;
+    let t382 = 0.5 * t301 - 0.5 * t240;
+    let t383 = dq4 * t382;
+    let t384 = 0.5 * t235 - 0.5 * t236 - 0.5 * t300 + 0.5 * t302;
+    let t385 = dq5 * t384;
+    let t386 = 0.5 * t304 - 0.5 * t305 - 0.5 * t306;
     [
         [
-            dq1
-                * (p.m3 * t16 * t185
-                    * (t33 * t262 + t28 * (t40 - t15 - t41 + t42) + t28 * t43
-                        + t33 * t36)
-                    + 0.5 * p.m4
-                        * (2.0 * t195 * t268 + 2.0 * t196 * t271 + 2.0 * t199 * t272)
-                    + 0.5 * p.m5
-                        * (2.0 * t218 * t275 + 2.0 * t219 * t278 + 2.0 * t220 * t279)
-                    + 0.5 * p.m6
-                        * (2.0 * t244 * t281 + 2.0 * t245 * t284 + 2.0 * t246 * t285))
-                + dq2 * t762 + dq3 * t763 + dq4 * t764 + dq5 * t765 + dq6 * t766,
-            dq1 * t762
+            dq2 * t307 + dq3 * t308 + dq4 * t309 + dq5 * t310 + dq6 * t311,
+            dq1 * t307
                 + dq2
-                    * (p.m2 * (p.r2y * p.r2z * t3 - p.r2z * t2 * (p.a2 + p.r2x))
-                        + p.m3 * (t481 + t482)
-                        + p.m4 * (t202 * t323 + t188 * t330 + t206 * t333) - t483 + t484
-                        + p.m5
-                            * (t229 * t349 - t8 * t218 * t487 + t230 * t357 + t219 * t490
-                                + t232 * t360 + t8 * t220 * t489) - t491 - t492 + t493
-                        + p.m6
-                            * (t252 * t372 + t244 * t496 + t253 * t380 + t245 * t499
-                                + t254 * t383 + t246 * t500) + t501 + t502 + t503)
-                + dq3 * t767 + dq4 * t768 + dq5 * t769 + dq6 * t770,
-            dq1 * t763 + dq2 * t767
+                    * (t0
+                        * (t125 + t3 * t130
+                            + p.a2
+                                * (p.d3 * t68 - p.m2 * p.r2z + p.m3 * p.r3y
+                                    - p.m6 * p.r6z * t5 * t7) - p.m2 * p.r2x * p.r2z)
+                        - t1 * (t131 + t2 * t135 - p.m2 * p.r2y * p.r2z)) + dq3 * t312
+                + dq4 * t313 + dq5 * t314 + dq6 * t315,
+            dq1 * t308 + dq2 * t312
                 + dq3
-                    * (t484 - t483 - t491 - t492 + t493 + t501 + t502 + t503 + t582
-                        + p.m4 * (t207 * t394 + p.a3 * t396 + t208 * t397)
-                        + p.m5 * (t235 * t402 + p.d4 * t9 * t405 + t236 * t406)
-                        + p.m6 * (t260 * t410 + t261 * t413 + t236 * t414)) + dq4 * t771
-                + dq5 * t772 + dq6 * t773,
-            dq1 * t764 + dq2 * t768 + dq3 * t771
-                + dq4
-                    * (p.i5xx * t11 * t428 + p.i5zz * t10 * t423
-                        + p.m6 * (-p.r6z * t11 * t13 * t440 - p.r6z * t11 * t12 * t444)
-                        + p.i6xx * t11 * t12 * t441 - p.i6yy * t11 * t13 * t437
-                        + p.i6zz * t10 * t423) + dq5 * t774 + dq6 * t775,
-            dq1 * t765 + dq2 * t769 + dq3 * t772 + dq4 * t774
+                    * (t5
+                        * (t242 + 2.0 * t243
+                            + t7 * (t0 * (t139 - t3 * t83) + t1 * (t2 * t108 - t137)))
+                        + p.d3 * (t0 * (t106 - t3 * t113) + t1 * (t2 * t89 - t144))
+                        + t251 + p.m3 * p.r3y * (t249 + t1 * (-t150 - t151)))
+                + dq4 * t316 + dq5 * t317 + dq6 * t318,
+            dq1 * t309 + dq2 * t313 + dq3 * t316
+                + dq4 * t7
+                    * (t0
+                        * (t3 * t188 + p.m6 * p.r6z * t2 * t42
+                            + p.a2 * p.m6 * p.r6z * t5)
+                        + t1 * (t2 * t188 + p.m6 * p.r6z * t3 * (-t40 - t41)))
+                + dq5 * t319 + dq6 * t320,
+            dq1 * t310 + dq2 * t314 + dq3 * t317 + dq4 * t319
                 + dq5
-                    * (p.m6 * (p.r6z * t13 * t466 - p.r6z * t12 * t462)
-                        - p.i6xx * t13 * t463 - p.i6yy * t12 * t459) + dq6 * t776,
-            dq1 * t766 + dq2 * t770 + dq3 * t773 + dq4 * t775 + dq5 * t776,
+                    * (t251
+                        + t5
+                            * (t0
+                                * (-p.d4 * p.m6 * p.r6z * t3 * t7
+                                    - p.m6 * p.r6z * t7 * t163)
+                                + t1
+                                    * (-p.d4 * p.m6 * p.r6z * t2 * t7
+                                        - p.a3 * p.m6 * p.r6z * t3 * t7))
+                        + p.d3 * p.m6 * p.r6z * t148) + dq6 * t321,
+            dq1 * t311 + dq2 * t315 + dq3 * t318 + dq4 * t320 + dq5 * t321,
         ],
         [
-            dq1
-                * (t288 - t286 - t287 - 0.5 * t300 - t301 - t302 - 0.5 * t334 - t335
-                    - t336 - t337 - 0.5 * t361 - t362 - t363 - t364 - 0.5 * t384 - t385
-                    - t386 - t387 + p.m4 * (t202 * t268 + t188 * t271 + t206 * t272)
-                    + p.m5 * (t229 * t275 + t230 * t278 + t232 * t279)
-                    + p.m6 * (t252 * t281 + t253 * t284 + t254 * t285)) + dq3 * t777
-                + dq4 * t778 + dq5 * t779 + dq6 * t780,
-            dq2
-                * (0.5 * p.m5
-                    * (2.0 * t230 * t490 - 2.0 * t8 * t229 * t487
-                        + 2.0 * t8 * t232 * t489)
-                    + 0.5 * p.m6
-                        * (2.0 * t252 * t496 + 2.0 * t253 * t499 + 2.0 * t254 * t500))
-                + dq3 * t781 + dq4 * t782 + dq5 * t783 + dq6 * t784,
-            dq1 * t777 + dq2 * t781
-                + dq3
-                    * (p.m3 * (-p.a2 * p.r3z * t6 - p.a2 * t7 * t191)
-                        + p.m4
-                            * (p.a2 * t6 * t8 * t207 - p.a2 * p.a3 * t7
-                                + p.a2 * t6 * t9 * t208)
-                        + p.m5 * (t235 * t508 + p.d4 * t9 * t510 + t236 * t511)
-                        + p.m6 * (t260 * t514 + t261 * t516 + t236 * t517)) + dq4 * t785
-                + dq5 * t786 + t788,
-            dq1 * t778 + dq2 * t782 + dq3 * t785
-                + dq4
-                    * (t680 - t679
-                        + p.m6 * (-p.r6z * t11 * t13 * t540 - p.r6z * t11 * t12 * t543)
-                        + p.i6xx * t11 * t12 * t541 - p.i6yy * t11 * t13 * t538 + t681)
-                + dq5 * t789 + dq6 * t790,
-            dq1 * t779 + dq2 * t783 + dq3 * t786 + dq4 * t789
-                + dq5 * (p.m6 * (p.r6z * t13 * t564 - p.r6z * t12 * t562) - t703 + t704)
-                + dq6 * t791,
-            dq1 * t780 + dq2 * t784 + dq3 * t787 + dq4 * t790 + dq5 * t791,
+            dq1 * (-0.5 * t173 - 0.5 * t174) + dq3 * t322 + dq4 * t323 + dq5 * t324
+                + dq6 * t325,
+            0.5 * dq3 * p.a2 * t293 + t327 + dq5 * t328 + t330,
+            t327 + t330 + dq1 * t322 + 0.5 * t331 + dq3 * p.a2 * (t114 - t178)
+                + dq5 * t332,
+            dq1 * t323 + dq2 * t326 + dq3 * t326 + dq4 * t7 * (t4 * t172 - t110)
+                + dq5 * t333 + t335,
+            dq1 * t324 + dq2 * t328 + dq3 * t332 + dq4 * t333
+                + dq5
+                    * (p.m6 * p.r6z * t6 * (-p.a3 - p.a2 * t2) - t228
+                        - p.m6 * p.r6z * t4 * t7 * t39) + t337,
+            dq1 * t325 + t338 + t339 + t340 + t341,
         ],
         [
-            dq1
-                * (p.m4 * (t207 * t268 + p.a3 * t271 + t208 * t272) - t301 - t302 - t335
-                    - t336 - t337 - t362 - t363 - t364 - t385 - t386 - t387 - 0.5 * t388
-                    - 0.5 * t398 - 0.5 * t407 - 0.5 * t415
-                    + p.m5 * (t235 * t275 + p.d4 * t9 * t278 + t236 * t279)
-                    + p.m6 * (t260 * t281 + t261 * t284 + t236 * t285)) + dq2 * t792
-                + dq4 * t793 + dq5 * t794 + dq6 * t795,
-            t788 + dq1 * t792
-                + dq2
-                    * (p.m5 * (p.d4 * t9 * t490 - t8 * t235 * t487 + t8 * t236 * t489)
-                        - 0.5 * t647 - 0.5 * t648 - 0.5 * t649 - 0.5 * t650
-                        + p.m6 * (t260 * t496 + t261 * t499 + t236 * t500)) + dq4 * t796
-                + dq5 * t797,
-            dq4 * t798 + dq5 * t799 + dq6 * t800,
-            dq1 * t793 + dq2 * t796 + dq3 * t798
-                + dq4
-                    * (t680 - t679 + t681 + t703 - t704 - t720
-                        - p.m6 * p.r6z * p.r6z * t8 * t10 * t11 - p.i6xx * t8 * t10 * t11
-                        + p.i6xx * t8 * t10 * t11 * t13 * t13
-                        - p.i6yy * t8 * t10 * t11 * t13 * t13) + dq5 * t801 + dq6 * t802,
-            dq1 * t794 + dq2 * t797 + dq3 * t799 + dq4 * t801
-                + dq5 * (t704 - t703 - t720 - p.a3 * p.m6 * p.r6z * t10) + dq6 * t803,
-            dq1 * t795 + dq2 * t787 + dq3 * t800 + dq4 * t802 + dq5 * t803,
+            dq1 * (t179 - 0.5 * t175 - 0.5 * t176 - 0.5 * t177) + dq2 * t342 + dq4 * t343
+                + dq5 * t344 + dq6 * t345,
+            t330 - 0.5 * t331 + dq1 * t342 + t347 + dq5 * t348,
+            t330 + t347 + dq5 * t349,
+            t335 + dq1 * t343 + dq2 * t346 + dq3 * t346 + dq4 * t7 * t225 + dq5 * t350,
+            t337 + dq1 * t344 + dq2 * t348 + dq3 * t349 + dq4 * t350
+                + dq5 * (-t227 - t228 - p.d4 * p.m6 * p.r6z * t4 * t7),
+            t338 + t339 + t340 + t341 + dq1 * t345,
         ],
         [
-            dq1
-                * (p.m6 * (-p.r6z * t11 * t13 * t281 - p.r6z * t11 * t12 * t284)
-                    - 0.5 * t419 - t420 - t421 - 0.5 * t433 - t434 - t435 - t436
-                    - 0.5 * t446 - t447 - t448 - t449) + dq2 * t804 + dq3 * t805
-                + dq5 * t806 + dq6 * t807,
-            dq1 * t804
-                + dq2
-                    * (t653 - 0.5 * t651 - t652 - 0.5 * t654 - t655 + t656 - t657
-                        - 0.5 * t658 - t659 - t660 - t661
-                        + p.m6 * (-p.r6z * t11 * t13 * t496 - p.r6z * t11 * t12 * t499))
-                + dq3 * t808 + dq5 * t809 + dq6 * t810,
-            dq1 * t805 + dq2 * t808
-                + dq3
-                    * (t653 - t652 - t655 + t656 - t657 - t659 - t660 - t661 - 0.5 * t712
-                        - 0.5 * t714 - 0.5 * t715) + dq5 * t811 + dq6 * t812,
-            dq5 * t813 + dq6 * t814,
-            dq1 * t806 + dq2 * t809 + dq3 * t811 + dq4 * t813
-                + dq5 * (p.i6yy * t10 * t12 * t13 - p.i6xx * t10 * t12 * t13)
-                + dq6 * t815,
-            dq1 * t807 + dq2 * t810 + dq3 * t812 + dq4 * t814 + dq5 * t815,
+            dq1 * (-t187 - 0.5 * t189 - 0.5 * t190 - t191) + dq2 * t351 + dq3 * t352
+                + dq5 * t353 + dq6 * t354,
+            dq1 * t351 + dq2 * (-t182 - 0.5 * t185 - 0.5 * t186 - t187) + t356
+                + dq5 * t357 + t359,
+            t356 + t359 + dq1 * t352 + dq2 * t355 + dq5 * t360,
+            dq5 * t6 * t7 * t50 + 0.5 * dq6 * t7 * t7 * t210,
+            dq1 * t353 + dq2 * t357 + dq3 * t360 + t361 + dq5 * t6 * t8 * t9 * t59
+                + dq6 * t362,
+            dq1 * t354 + dq2 * t358 + dq3 * t358 + 0.5 * t363 + dq5 * t362,
         ],
         [
-            dq1
-                * (p.m6 * (p.r6z * t13 * t284 - p.r6z * t12 * t281) - 0.5 * t456 - t457
-                    - t458 - 0.5 * t468 - t469 - t470 - t471) + dq2 * t816 + dq3 * t817
-                + dq4 * t818 + dq6 * t819,
-            dq1 * t816
-                + dq2
-                    * (t663 - 0.5 * t662 - t664 - 0.5 * t665 - t666 + t667 - t668
-                        + p.m6 * (p.r6z * t13 * t499 - p.r6z * t12 * t496)) + dq3 * t820
-                + dq4 * t821 + dq6 * t822,
-            dq1 * t817 + dq2 * t820
-                + dq3 * (t663 - t664 - t666 + t667 - t668 - 0.5 * t717 - 0.5 * t718)
-                + dq4 * t823 + dq6 * t824,
-            dq1 * t818 + dq2 * t821 + dq3 * t823
-                + dq4 * (t749 - t746 - t747 - t748 - t750 + t751 + t752) + dq6 * t825,
-            dq6 * t826,
-            dq1 * t819 + dq2 * t822 + dq3 * t824 + dq4 * t825 + dq5 * t826,
+            dq1 * (t202 - 0.5 * t192 - 0.5 * t205 - 0.5 * t206 - 0.5 * t207) + dq2 * t364
+                + dq3 * t365 + dq4 * t366 + dq6 * t367,
+            dq1 * t364 + dq2 * (t196 - 0.5 * t199 - 0.5 * t294 + t295) + dq3 * t368
+                + dq4 * t369 + t371,
+            t371 + dq1 * t365 + dq2 * t368 + dq3 * (t196 - 0.5 * t199 + t295)
+                + dq4 * t372,
+            dq1 * t366 - t361 + dq2 * t369 + dq3 * t372 + dq6 * t373,
+            dq6 * t374,
+            dq1 * t367 + dq2 * t370 + dq3 * t370 + dq4 * t373 + dq5 * t374,
         ],
         [
-            dq1 * (-0.5 * t478 - t479 - t480) + dq2 * t827 + dq3 * t828 + dq4 * t829
-                + dq5 * t830,
-            dq1 * t827 + dq2 * (-0.5 * t669 - t670 - t671) + dq3 * t831 + dq4 * t832
-                + dq5 * t833,
-            dq1 * t828 + dq2 * t831 + dq3 * (-t670 - t671 - 0.5 * t719) + dq4 * t834
-                + dq5 * t835,
-            dq1 * t829 + dq2 * t832 + dq3 * t834 + dq4 * (t754 - t753) + dq5 * t836,
-            dq1 * t830 + dq2 * t833 + dq3 * t835 + dq4 * t836 + dq5 * (t761 - t760),
+            dq1 * (-0.5 * t211 - 0.5 * t219 - 0.5 * t220) + dq2 * t375 + dq3 * t376
+                + dq4 * t377 + dq5 * t378,
+            dq1 * t375 + t380 + t381 + t383 + t385,
+            t380 + t381 + t383 + t385 + dq1 * t376,
+            dq1 * t377 - 0.5 * t363 + dq2 * t382 + dq3 * t382 + dq5 * t386,
+            dq1 * t378 + dq2 * t384 + dq3 * t384 + dq4 * t386 + dq5 * (t208 - t209),
             0.0,
         ],
     ]
@@ -1681,37 +924,29 @@ pub fn gravity(p: &Params, q: &[f64; DOF]) -> [f64; DOF] {
     let q5 = q[4];
     let t0 = q2.cos();
     let t1 = q2.sin();
-    let t2 = p.a2 * t0;
-    let t3 = q3.cos();
-    let t4 = q3.sin();
-    let t5 = q4.cos();
-    let t6 = q4.sin();
-    let t7 = q5.cos();
-    let t8 = q5.sin();
-    let t9 = -t0 * t4 - t1 * t3;
-    let t10 = p.a3 * t0 * t3;
-    let t11 = p.a3 * t1 * t4;
-    let t12 = p.d4 * t0 * t4;
-    let t13 = p.d4 * t1 * t3;
-    let t14 = p.r3x * (t0 * t3 - t1 * t4);
-    let t15 = p.r3z * t9;
-    let t16 = p.r4y * t9;
-    let t17 = p.r6z
-        * (t1 * t4 * t5 * t8 - t0 * t3 * t5 * t8 - t0 * t4 * t7 - t1 * t3 * t7);
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q5.cos();
+    let t6 = q5.sin();
+    let t7 = p.m3 * p.r3x;
+    let t8 = p.m6 * p.r6z * t4 * t6;
+    let t9 = p.d4 * (-p.m4 - p.m5 - p.m6) - p.m4 * p.r4y - p.m6 * p.r6z * t5
+        - p.m3 * p.r3z;
+    let t10 = t2 * t9;
+    let t11 = t2 * (t7 - t8 + p.a3 * (p.m3 + p.m4 + p.m5 + p.m6));
+    let t12 = t3 * (p.a3 * (-p.m3 - p.m4 - p.m5 - p.m6) - t7 + t8);
+    let t13 = t3 * t9;
     [
         0.0,
-        p.g * p.m2 * (t2 - p.r2y * t1 + p.r2x * t0)
-            + p.g * p.m3 * (t2 + t10 - t11 + t14 + t15)
-            + p.g * p.m4 * (t2 + t10 - t11 - t12 - t13 + t16)
-            + p.g * p.m5 * (t2 + t10 - t11 - t12 - t13)
-            + p.g * p.m6 * (t2 + t10 - t11 - t12 - t13 + t17),
-        p.g * p.m3 * (t10 - t11 + t14 + t15) + p.g * p.m4 * (t10 - t11 - t12 - t13 + t16)
-            + p.g * p.m5 * (t10 - t11 - t12 - t13)
-            + p.g * p.m6 * (t10 - t11 - t12 - t13 + t17),
-        p.g * p.m6 * p.r6z * t0 * t4 * t6 * t8 + p.g * p.m6 * p.r6z * t1 * t3 * t6 * t8,
-        p.g * p.m6 * p.r6z * t1 * t4 * t8 - p.g * p.m6 * p.r6z * t0 * t3 * t8
-            - p.g * p.m6 * p.r6z * t0 * t4 * t5 * t7
-            - p.g * p.m6 * p.r6z * t1 * t3 * t5 * t7,
+        p.g
+            * (t0
+                * (p.m2 * p.r2x + t11 + p.a2 * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6) + t13)
+                + t1 * (t10 - p.m2 * p.r2y + t12)),
+        p.g * (t1 * (t10 + t12) + t0 * (t11 + t13)),
+        p.g * p.m6 * p.r6z * q4.sin() * t6 * (t0 * t3 + t1 * t2),
+        p.g * p.m6 * p.r6z
+            * (t0 * (-t3 * t4 * t5 - t2 * t6) + t1 * (t3 * t6 - t2 * t4 * t5)),
         0.0,
     ]
 }
@@ -1720,7 +955,6 @@ pub fn state_matrices(
     p: &Params,
     x: &[f64; STATE],
 ) -> ([[f64; STATE]; STATE], [[f64; DOF]; STATE]) {
-    let q1 = x[0];
     let q2 = x[1];
     let q3 = x[2];
     let q4 = x[3];
@@ -1732,1361 +966,680 @@ pub fn state_matrices(
     let dq4 = x[9];
     let dq5 = x[10];
     let dq6 = x[11];
-    let t0 = q1.cos();
-    let t1 = q1.sin();
-    let t2 = q2.cos();
-    let t3 = q2.sin();
-    let t4 = p.a2 * t2;
-    let t5 = p.a2 * t3;
-    let t6 = q3.cos();
-    let t7 = q3.sin();
-    let t8 = q4.cos();
-    let t9 = q4.sin();
-    let t10 = q5.cos();
-    let t11 = q5.sin();
-    let t12 = q6.cos();
-    let t13 = q6.sin();
-    let t14 = p.a2 * t0 * t2;
-    let t15 = p.a2 * t1 * t2;
-    let t16 = t2 * t6 - t3 * t7;
-    let t17 = t2 * t7;
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = t0 * t2;
+    let t11 = t1 * t3;
+    let t12 = t0 * t3;
+    let t13 = t1 * t2;
+    let t14 = t2 * t4 * t6;
+    let t15 = t3 * t7;
+    let t16 = t14 - t15;
+    let t17 = t2 * t4 * t7;
     let t18 = t3 * t6;
     let t19 = -t17 - t18;
-    let t20 = p.a3 * t2 * t6;
-    let t21 = p.a3 * t3 * t7;
-    let t22 = t17 + t18;
-    let t23 = p.a3 * t3 * t6;
-    let t24 = p.a3 * t2 * t7;
-    let t25 = t5 + t23 + t24;
-    let t26 = t0 * t2 * t6;
-    let t27 = t0 * t3 * t7;
-    let t28 = t26 - t27;
-    let t29 = -t0 * t2 * t7 - t0 * t3 * t6;
-    let t30 = p.d3 * t1;
-    let t31 = p.a3 * t0 * t2 * t6;
-    let t32 = p.a3 * t0 * t3 * t7;
-    let t33 = t14 + t30 + t31 - t32;
-    let t34 = t1 * t2 * t6;
-    let t35 = t1 * t3 * t7;
-    let t36 = t34 - t35;
-    let t37 = t1 * t2 * t7;
-    let t38 = t1 * t3 * t6;
-    let t39 = -t37 - t38;
-    let t40 = p.d3 * t0;
-    let t41 = p.a3 * t1 * t2 * t6;
-    let t42 = p.a3 * t1 * t3 * t7;
-    let t43 = t15 - t40 + t41 - t42;
-    let t44 = t2 * t6 * t8 - t3 * t7 * t8;
-    let t45 = t2 * t6 * t9;
-    let t46 = t3 * t7 * t9;
-    let t47 = t45 - t46;
-    let t48 = p.d4 * t2 * t7;
-    let t49 = p.d4 * t3 * t6;
-    let t50 = t4 + t20 - t21 - t48 - t49;
-    let t51 = t3 * t6 * t8;
-    let t52 = t2 * t7 * t8;
-    let t53 = t51 + t52;
-    let t54 = t3 * t6 * t9;
-    let t55 = t2 * t7 * t9;
-    let t56 = t54 + t55;
-    let t57 = p.d4 * t2 * t6;
-    let t58 = p.d4 * t3 * t7;
-    let t59 = t5 + t23 + t24 + t57 - t58;
-    let t60 = t1 * t9;
-    let t61 = t0 * t2 * t6 * t8;
-    let t62 = t0 * t3 * t7 * t8;
-    let t63 = t61 - t60 - t62;
-    let t64 = t1 * t8;
-    let t65 = t0 * t2 * t6 * t9;
-    let t66 = t0 * t3 * t7 * t9;
-    let t67 = t64 + t65 - t66;
-    let t68 = t14 + t30 + t31 - t32 - p.d4 * t0 * t2 * t7 - p.d4 * t0 * t3 * t6;
-    let t69 = t0 * t9;
-    let t70 = t1 * t2 * t6 * t8;
-    let t71 = t1 * t3 * t7 * t8;
-    let t72 = t69 + t70 - t71;
-    let t73 = t0 * t8;
-    let t74 = t1 * t2 * t6 * t9;
-    let t75 = t1 * t3 * t7 * t9;
-    let t76 = t74 - t73 - t75;
-    let t77 = p.d4 * t1 * t2 * t7;
-    let t78 = p.d4 * t1 * t3 * t6;
-    let t79 = t15 - t40 + t41 - t42 - t77 - t78;
-    let t80 = t2 * t6 * t8 * t10;
-    let t81 = t2 * t7 * t11;
-    let t82 = t3 * t6 * t11;
-    let t83 = t3 * t7 * t8 * t10;
-    let t84 = t80 - t81 - t82 - t83;
-    let t85 = t46 - t45;
-    let t86 = t3 * t7 * t8 * t11 - t2 * t6 * t8 * t11 - t2 * t7 * t10 - t3 * t6 * t10;
-    let t87 = t2 * t6 * t11;
-    let t88 = t2 * t7 * t8 * t10;
-    let t89 = t3 * t6 * t8 * t10;
-    let t90 = t3 * t7 * t11;
-    let t91 = t87 + t88 + t89 - t90;
-    let t92 = -t54 - t55;
-    let t93 = t2 * t6 * t10;
-    let t94 = t2 * t7 * t8 * t11;
-    let t95 = t3 * t6 * t8 * t11;
-    let t96 = t3 * t7 * t10;
-    let t97 = t93 - t94 - t95 - t96;
-    let t98 = t1 * t9 * t10;
-    let t99 = t0 * t2 * t6 * t8 * t10;
-    let t100 = t0 * t2 * t7 * t11;
-    let t101 = t0 * t3 * t6 * t11;
-    let t102 = t0 * t3 * t7 * t8 * t10;
-    let t103 = t99 - t98 - t100 - t101 - t102;
-    let t104 = t66 - t64 - t65;
-    let t105 = t1 * t9 * t11 - t0 * t2 * t6 * t8 * t11 - t0 * t2 * t7 * t10
-        - t0 * t3 * t6 * t10 + t0 * t3 * t7 * t8 * t11;
-    let t106 = t0 * t9 * t10;
-    let t107 = t1 * t2 * t6 * t8 * t10;
-    let t108 = t1 * t2 * t7 * t11;
-    let t109 = t1 * t3 * t6 * t11;
-    let t110 = t1 * t3 * t7 * t8 * t10;
-    let t111 = t106 + t107 - t108 - t109 - t110;
-    let t112 = t73 - t74 + t75;
-    let t113 = t0 * t9 * t11;
-    let t114 = t1 * t2 * t6 * t8 * t11;
-    let t115 = t1 * t2 * t7 * t10;
-    let t116 = t1 * t3 * t6 * t10;
-    let t117 = t1 * t3 * t7 * t8 * t11;
-    let t118 = t117 - t113 - t114 - t115 - t116;
-    let t119 = t9 * t10 * t12;
-    let t120 = t8 * t13;
-    let t121 = t119 + t120;
-    let t122 = -t119 - t120;
-    let t123 = t9 * t10 * t13 - t8 * t12;
-    let t124 = t2 * t6 * t8 * t10 * t12;
-    let t125 = t2 * t6 * t9 * t13;
-    let t126 = t2 * t7 * t11 * t12;
-    let t127 = t3 * t6 * t11 * t12;
-    let t128 = t3 * t7 * t8 * t10 * t12;
-    let t129 = t3 * t7 * t9 * t13;
-    let t130 = t124 - t125 - t126 - t127 - t128 + t129;
-    let t131 = t2 * t7 * t11 * t13 - t2 * t6 * t8 * t10 * t13 - t2 * t6 * t9 * t12
-        + t3 * t6 * t11 * t13 + t3 * t7 * t8 * t10 * t13 + t3 * t7 * t9 * t12;
-    let t132 = t2 * t6 * t11 * t12;
-    let t133 = t2 * t7 * t8 * t10 * t12;
-    let t134 = t2 * t7 * t9 * t13;
-    let t135 = t3 * t6 * t8 * t10 * t12;
-    let t136 = t3 * t6 * t9 * t13;
-    let t137 = t3 * t7 * t11 * t12;
-    let t138 = t132 + t133 - t134 + t135 - t136 - t137;
-    let t139 = t2 * t6 * t11 * t13;
-    let t140 = t2 * t7 * t8 * t10 * t13;
-    let t141 = t2 * t7 * t9 * t12;
-    let t142 = t3 * t6 * t8 * t10 * t13;
-    let t143 = t3 * t6 * t9 * t12;
-    let t144 = t3 * t7 * t11 * t13;
-    let t145 = t144 - t139 - t140 - t141 - t142 - t143;
-    let t146 = t0 * t2 * t6 * t8 * t10 * t12;
-    let t147 = t0 * t2 * t6 * t9 * t13;
-    let t148 = t0 * t2 * t7 * t11 * t12;
-    let t149 = t0 * t3 * t6 * t11 * t12;
-    let t150 = t0 * t3 * t7 * t8 * t10 * t12;
-    let t151 = t0 * t3 * t7 * t9 * t13;
-    let t152 = t1 * t8 * t13;
-    let t153 = t1 * t9 * t10 * t12;
-    let t154 = t146 - t147 - t148 - t149 - t150 + t151 - t152 - t153;
-    let t155 = t0 * t2 * t7 * t11 * t13 - t0 * t2 * t6 * t8 * t10 * t13
-        - t0 * t2 * t6 * t9 * t12 + t0 * t3 * t6 * t11 * t13
-        + t0 * t3 * t7 * t8 * t10 * t13 + t0 * t3 * t7 * t9 * t12 - t1 * t8 * t12
-        + t1 * t9 * t10 * t13;
-    let t156 = t0 * t8 * t13;
-    let t157 = t0 * t9 * t10 * t12;
-    let t158 = t1 * t2 * t6 * t8 * t10 * t12;
-    let t159 = t1 * t2 * t6 * t9 * t13;
-    let t160 = t1 * t2 * t7 * t11 * t12;
-    let t161 = t1 * t3 * t6 * t11 * t12;
-    let t162 = t1 * t3 * t7 * t8 * t10 * t12;
-    let t163 = t1 * t3 * t7 * t9 * t13;
-    let t164 = t156 + t157 + t158 - t159 - t160 - t161 - t162 + t163;
-    let t165 = t0 * t8 * t12;
-    let t166 = t0 * t9 * t10 * t13;
-    let t167 = t1 * t2 * t6 * t8 * t10 * t13;
-    let t168 = t1 * t2 * t6 * t9 * t12;
-    let t169 = t1 * t2 * t7 * t11 * t13;
-    let t170 = t1 * t3 * t6 * t11 * t13;
-    let t171 = t1 * t3 * t7 * t8 * t10 * t13;
-    let t172 = t1 * t3 * t7 * t9 * t12;
-    let t173 = t165 - t166 - t167 - t168 + t169 + t170 + t171 + t172;
-    let t174 = p.a2 + p.r2x;
-    let t175 = p.r2y * t3 - t4 - p.r2x * t2;
-    let t176 = t29 * t33;
-    let t177 = t39 * t43;
-    let t178 = t16 * t25;
-    let t179 = p.a2 * t7;
-    let t180 = p.r3x + t28 * t33 + t36 * t43 + t22 * t25;
-    let t181 = p.r3z - t179;
-    let t182 = p.d3 * t2 * t6;
-    let t183 = p.d3 * t3 * t7;
-    let t184 = p.r3y * t2 * t6;
-    let t185 = p.r3y * t3 * t7;
-    let t186 = t182 - t183 - t184 + t185;
-    let t187 = t16 * t180 - t22 * t181;
-    let t188 = p.r3y * t2 * t7 - p.d3 * t2 * t7 - p.d3 * t3 * t6 + p.r3y * t3 * t6;
-    let t189 = p.a2 * t6;
-    let t190 = p.a3 + t189;
-    let t191 = p.a3 + p.r3x + t189;
-    let t192 = t179 - p.r3z;
-    let t193 = p.a3 + p.r3x;
-    let t194 = t63 * t68 + t72 * t79 + t53 * t59;
-    let t195 = t67 * t68 + t76 * t79 + t56 * t59;
-    let t196 = p.r4y + t29 * t68 + t39 * t79 + t16 * t59;
-    let t197 = t16 * t195 - t56 * t196;
-    let t198 = t56 * t194 - t53 * t195;
-    let t199 = t53 * t196;
-    let t200 = t16 * t194;
-    let t201 = t199 - t200;
-    let t202 = p.d4 * t8;
-    let t203 = p.r4y * t8;
-    let t204 = p.a2 * t7 * t8 - t202 - t203;
-    let t205 = p.a2 * t7 * t9;
-    let t206 = p.d4 * t9;
-    let t207 = p.r4y * t9;
-    let t208 = t205 - t206 - t207;
-    let t209 = -t202 - t203;
-    let t210 = -t206 - t207;
-    let t211 = p.i4xx * t9 * t53;
-    let t212 = p.i4zz * t8 * t56;
-    let t213 = p.i4xx * t9 * t9;
-    let t214 = p.i4zz * t8 * t8;
-    let t215 = t59 * t91;
-    let t216 = t68 * t103 + t79 * t111 + t215;
-    let t217 = t68 * t104 + t79 * t112 + t59 * t92;
-    let t218 = t68 * t105;
-    let t219 = t79 * t118;
-    let t220 = t59 * t97;
-    let t221 = t218 + t219 + t220;
-    let t222 = t92 * t221;
-    let t223 = t97 * t217;
-    let t224 = t222 - t223;
-    let t225 = t97 * t216 - t91 * t221;
-    let t226 = t91 * t217 - t92 * t216;
-    let t227 = p.d3 * t9 * t10;
-    let t228 = t215 + t50 * t84 - t227;
-    let t229 = -p.d3 * t8 - p.a2 * t6 * t9 - p.a3 * t9;
-    let t230 = t50 * t86;
-    let t231 = p.d3 * t9 * t11;
-    let t232 = t220 + t230 + t231;
-    let t233 = t8 * t232;
-    let t234 = t9 * t11 * t229;
-    let t235 = -t233 - t234;
-    let t236 = t9 * t11 * t228 + t9 * t10 * t232;
-    let t237 = t9 * t10 * t229;
-    let t238 = t8 * t228 - t237;
-    let t239 = p.a3 * t11;
-    let t240 = p.d4 * t8 * t10;
-    let t241 = t239 - t240;
-    let t242 = p.a3 * t10 + p.d4 * t8 * t11;
-    let t243 = p.i5yy * t8;
-    let t244 = p.i5xx * t9 * t10 * t91;
-    let t245 = p.i5yy * t8 * t92;
-    let t246 = p.i5zz * t9 * t11 * t97;
-    let t247 = p.i5xx * t9 * t9 * t10 * t10;
-    let t248 = p.i5yy * t8 * t8;
-    let t249 = p.i5zz * t9 * t9 * t11 * t11;
-    let t250 = p.i5xx * t9 * t10 * t11;
-    let t251 = p.i5zz * t9 * t10 * t11;
-    let t252 = t242 * t242;
-    let t253 = t59 * t138;
-    let t254 = t68 * t154 + t79 * t164 + t253;
-    let t255 = t59 * t145;
-    let t256 = t68 * t155 + t79 * t173 + t255;
-    let t257 = p.r6z + t218 + t219 + t220;
-    let t258 = t145 * t257;
-    let t259 = t97 * t256;
-    let t260 = t258 - t259;
-    let t261 = t97 * t254 - t138 * t257;
-    let t262 = t138 * t256 - t145 * t254;
-    let t263 = t253 + t50 * t130 + p.d3 * t122;
-    let t264 = t255 + t50 * t131 + p.d3 * t123;
-    let t265 = p.r6z + t220 + t230 + t231;
-    let t266 = t123 * t265;
-    let t267 = t9 * t11 * t264;
-    let t268 = t266 - t267;
-    let t269 = t9 * t11 * t263 - t122 * t265;
-    let t270 = t122 * t264 - t123 * t263;
-    let t271 = p.a3 * t11 * t12;
-    let t272 = p.d4 * t8 * t10 * t12;
-    let t273 = p.d4 * t9 * t13;
-    let t274 = p.r6z * t8 * t12;
-    let t275 = p.r6z * t9 * t10 * t13;
-    let t276 = t271 - t272 + t273 - t274 + t275;
-    let t277 = p.d4 * t8 * t10 * t13 - p.a3 * t11 * t13 + p.d4 * t9 * t12
-        + p.r6z * t8 * t13 + p.r6z * t9 * t10 * t12;
-    let t278 = p.i6zz * t9 * t11;
-    let t279 = p.i6xx * t122 * t138;
-    let t280 = p.i6yy * t123 * t145;
-    let t281 = p.i6zz * t9 * t11 * t97;
-    let t282 = p.i6xx * t122 * t122;
-    let t283 = p.i6yy * t123 * t123;
-    let t284 = p.i6zz * t9 * t9 * t11 * t11;
-    let t285 = p.i6zz * t9 * t10 * t11;
-    let t286 = p.m2 * (-p.r2y * p.r2z * t2 - p.r2z * t3 * t174)
-        + p.m3 * (t186 * t192 + t188 * t191)
-        + p.m4 * (t197 * t204 + t190 * t198 + t201 * t208) - t211 + t212
-        + p.m5 * (t224 * t235 + t225 * t236 + t226 * t238) - t244 - t245 + t246
-        + p.m6 * (t260 * t268 + t261 * t269 + t262 * t270) + t279 + t280 + t281;
-    let t287 = p.m3 * (t188 * t193 - p.r3z * t186) - t211 + t212
-        + p.m4 * (t197 * t209 + p.a3 * t198 + t201 * t210) - t244 - t245 + t246
-        + p.m5 * (t224 * t241 + p.d4 * t9 * t225 + t226 * t242) + t279 + t280 + t281
-        + p.m6 * (t260 * t276 + t261 * t277 + t242 * t262);
-    let t288 = p.i4yy * t16 + p.i5xx * t11 * t91 + p.i5zz * t10 * t97
-        + p.m6 * (-p.r6z * t11 * t13 * t260 - p.r6z * t11 * t12 * t261)
-        + p.i6xx * t11 * t12 * t138 - p.i6yy * t11 * t13 * t145 + p.i6zz * t10 * t97;
-    let t289 = p.m6 * (p.r6z * t13 * t261 - p.r6z * t12 * t260) - p.i5yy * t92
-        - p.i6xx * t13 * t138 - p.i6yy * t12 * t145;
-    let t290 = p.i6zz * t2 * t6 * t10 - p.i6zz * t2 * t7 * t8 * t11
-        - p.i6zz * t3 * t6 * t8 * t11 - p.i6zz * t3 * t7 * t10;
-    let t291 = t35 - t34;
-    let t292 = t68 * t112;
-    let t293 = t40 - t15 - t41 + t42 + t77 + t78;
-    let t294 = t68 * t76;
-    let t295 = t292 + t67 * t293 + t67 * t79 + t294;
-    let t296 = t68 * (t37 + t38) + t29 * t293 + t29 * t79 + t39 * t68;
-    let t297 = t16 * t295 - t56 * t296;
-    let t298 = t71 - t69 - t70;
-    let t299 = t68 * t298 + t63 * t293 + t63 * t79 + t68 * t72;
-    let t300 = t56 * t299 - t53 * t295;
-    let t301 = t53 * t296 - t16 * t299;
-    let t302 = t105 * t293 + t68 * (t113 + t114 + t115 + t116 - t117) + t68 * t118
-        + t79 * t105;
-    let t303 = t292 + t294 + t104 * t293 + t79 * t104;
-    let t304 = t92 * t302 - t97 * t303;
-    let t305 = t108 - t106 - t107 + t109 + t110;
-    let t306 = t103 * t293 + t68 * t305 + t68 * t111 + t79 * t103;
-    let t307 = t97 * t306 - t91 * t302;
-    let t308 = t91 * t303 - t92 * t306;
-    let t309 = t155 * t293
-        + t68 * (t166 - t165 + t167 + t168 - t169 - t170 - t171 - t172) + t68 * t173
-        + t79 * t155;
-    let t310 = t145 * t302 - t97 * t309;
-    let t311 = t159 - t156 - t157 - t158 + t160 + t161 + t162 - t163;
-    let t312 = t154 * t293 + t68 * t311 + t68 * t164 + t79 * t154;
-    let t313 = t97 * t312 - t138 * t302;
-    let t314 = t138 * t309 - t145 * t312;
-    let t315 = p.m2 * t175 * (t5 + p.r2x * t3 + p.r2y * t2);
-    let t316 = p.i2xx * t2 * t3;
-    let t317 = p.i2yy * t2 * t3;
-    let t318 = t186 * t188;
-    let t319 = t19 * t180;
-    let t320 = p.a2 * t0 * t3;
-    let t321 = p.a3 * t0 * t3 * t6;
-    let t322 = p.a3 * t0 * t2 * t7;
-    let t323 = p.a2 * t1 * t3;
-    let t324 = p.a3 * t1 * t3 * t6;
-    let t325 = p.a3 * t1 * t2 * t7;
-    let t326 = t16 * t181;
-    let t327 = t183 - t182 + t184 - t185;
-    let t328 = t188 * t327;
-    let t329 = p.m3
-        * (2.0 * t318
-            + 2.0 * t187
-                * (t319
-                    + t16
-                        * (t176 + t177 + t178 + t28 * (-t320 - t321 - t322)
-                            + t36 * (-t323 - t324 - t325) + (t4 + t20 - t21) * t22)
-                    - t326) + 2.0 * t328);
-    let t330 = p.i3xx * t16 * t22;
-    let t331 = p.i3zz * t16 * t19;
-    let t332 = t19 * t195;
-    let t333 = t0 * t3 * t6 * t9;
-    let t334 = t0 * t2 * t7 * t9;
-    let t335 = t68 * (-t333 - t334);
-    let t336 = p.d4 * t0 * t3 * t7;
-    let t337 = p.d4 * t0 * t2 * t6;
-    let t338 = t336 - t320 - t321 - t322 - t337;
-    let t339 = t1 * t3 * t6 * t9;
-    let t340 = t1 * t2 * t7 * t9;
-    let t341 = t79 * (-t339 - t340);
-    let t342 = p.d4 * t1 * t3 * t7;
-    let t343 = p.d4 * t1 * t2 * t6;
-    let t344 = t342 - t323 - t324 - t325 - t343;
-    let t345 = t47 * t59;
-    let t346 = t335 + t67 * t338 + t341 + t76 * t344 + t345 + t50 * t56;
-    let t347 = t47 * t196;
-    let t348 = t68 * (t27 - t26);
-    let t349 = t79 * t291;
-    let t350 = t19 * t59;
-    let t351 = t348 + t29 * t338 + t349 + t39 * t344 + t350 + t16 * t50;
-    let t352 = t332 + t16 * t346 - t347 - t56 * t351;
-    let t353 = t47 * t194;
-    let t354 = t68 * (-t0 * t3 * t6 * t8 - t0 * t2 * t7 * t8);
-    let t355 = t79 * (-t1 * t3 * t6 * t8 - t1 * t2 * t7 * t8);
-    let t356 = t44 * t59;
-    let t357 = t354 + t63 * t338 + t355 + t72 * t344 + t356 + t50 * t53;
-    let t358 = t44 * t195;
-    let t359 = t353 + t56 * t357 - t358 - t53 * t346;
-    let t360 = t44 * t196;
-    let t361 = t19 * t194;
-    let t362 = t360 + t53 * t351 - t361 - t16 * t357;
-    let t363 = p.m4 * (2.0 * t197 * t352 + 2.0 * t198 * t359 + 2.0 * t201 * t362);
-    let t364 = p.i4xx * t44 * t53;
-    let t365 = p.i4yy * t16 * t19;
-    let t366 = p.i4zz * t47 * t56;
-    let t367 = t85 * t221;
-    let t368 = t68
-        * (t0 * t3 * t6 * t8 * t11 + t0 * t3 * t7 * t10 - t0 * t2 * t6 * t10
-            + t0 * t2 * t7 * t8 * t11);
-    let t369 = t79
-        * (t1 * t3 * t6 * t8 * t11 + t1 * t3 * t7 * t10 - t1 * t2 * t6 * t10
-            + t1 * t2 * t7 * t8 * t11);
-    let t370 = t50 * t97;
-    let t371 = t59 * t86;
-    let t372 = t105 * t338 + t368 + t118 * t344 + t369 + t370 + t371;
-    let t373 = t86 * t217;
-    let t374 = t68 * (t333 + t334);
-    let t375 = t79 * (t339 + t340);
-    let t376 = t59 * t85;
-    let t377 = t104 * t338 + t374 + t112 * t344 + t375 + t50 * t92 + t376;
-    let t378 = t367 + t92 * t372 - t373 - t97 * t377;
-    let t379 = t86 * t216;
-    let t380 = t68
-        * (t0 * t3 * t7 * t11 - t0 * t3 * t6 * t8 * t10 - t0 * t2 * t6 * t11
-            - t0 * t2 * t7 * t8 * t10);
-    let t381 = t79
-        * (t1 * t3 * t7 * t11 - t1 * t3 * t6 * t8 * t10 - t1 * t2 * t6 * t11
-            - t1 * t2 * t7 * t8 * t10);
-    let t382 = t50 * t91;
-    let t383 = t59 * t84;
-    let t384 = t103 * t338 + t380 + t111 * t344 + t381 + t382 + t383;
-    let t385 = t84 * t221;
-    let t386 = t379 + t97 * t384 - t385 - t91 * t372;
-    let t387 = t84 * t217;
-    let t388 = t85 * t216;
-    let t389 = t387 + t91 * t377 - t388 - t92 * t384;
-    let t390 = p.m5 * (2.0 * t224 * t378 + 2.0 * t225 * t386 + 2.0 * t226 * t389);
-    let t391 = p.i5xx * t84 * t91;
-    let t392 = p.i5yy * t85 * t92;
-    let t393 = p.i5zz * t86 * t97;
-    let t394 = t131 * t257;
-    let t395 = t86 * t256;
-    let t396 = t68
-        * (t0 * t3 * t6 * t8 * t10 * t13 + t0 * t3 * t6 * t9 * t12
-            - t0 * t3 * t7 * t11 * t13 + t0 * t2 * t6 * t11 * t13
-            + t0 * t2 * t7 * t8 * t10 * t13 + t0 * t2 * t7 * t9 * t12);
-    let t397 = t79
-        * (t1 * t3 * t6 * t8 * t10 * t13 + t1 * t3 * t6 * t9 * t12
-            - t1 * t3 * t7 * t11 * t13 + t1 * t2 * t6 * t11 * t13
-            + t1 * t2 * t7 * t8 * t10 * t13 + t1 * t2 * t7 * t9 * t12);
-    let t398 = t50 * t145;
-    let t399 = t59 * t131;
-    let t400 = t155 * t338 + t396 + t173 * t344 + t397 + t398 + t399;
-    let t401 = t394 + t145 * t372 - t395 - t97 * t400;
-    let t402 = t86 * t254;
-    let t403 = t68
-        * (t0 * t3 * t6 * t9 * t13 - t0 * t3 * t6 * t8 * t10 * t12
-            + t0 * t3 * t7 * t11 * t12 - t0 * t2 * t6 * t11 * t12
-            - t0 * t2 * t7 * t8 * t10 * t12 + t0 * t2 * t7 * t9 * t13);
-    let t404 = t79
-        * (t1 * t3 * t6 * t9 * t13 - t1 * t3 * t6 * t8 * t10 * t12
-            + t1 * t3 * t7 * t11 * t12 - t1 * t2 * t6 * t11 * t12
-            - t1 * t2 * t7 * t8 * t10 * t12 + t1 * t2 * t7 * t9 * t13);
-    let t405 = t50 * t138;
-    let t406 = t59 * t130;
-    let t407 = t154 * t338 + t403 + t164 * t344 + t404 + t405 + t406;
-    let t408 = t130 * t257;
-    let t409 = t402 + t97 * t407 - t408 - t138 * t372;
-    let t410 = t130 * t256;
-    let t411 = t131 * t254;
-    let t412 = t410 + t138 * t400 - t411 - t145 * t407;
-    let t413 = p.m6 * (2.0 * t260 * t401 + 2.0 * t261 * t409 + 2.0 * t262 * t412);
-    let t414 = p.i6xx * t130 * t138;
-    let t415 = p.i6yy * t131 * t145;
-    let t416 = p.i6zz * t86 * t97;
-    let t417 = p.m3
-        * (2.0 * t318 + 2.0 * t328
-            + 2.0 * t187
-                * (t319 - t326
-                    + t16
-                        * (t176 + t177 + t178 + t28 * (-t321 - t322)
-                            + t36 * (-t324 - t325) + t22 * (t20 - t21))
-                    + p.a2 * t6 * t22));
-    let t418 = t336 - t321 - t322 - t337;
-    let t419 = t342 - t324 - t325 - t343;
-    let t420 = t20 - t21 - t48 - t49;
-    let t421 = t335 + t341 + t345 + t67 * t418 + t76 * t419 + t56 * t420;
-    let t422 = t348 + t349 + t350 + t29 * t418 + t39 * t419 + t16 * t420;
-    let t423 = t332 - t347 + t16 * t421 - t56 * t422;
-    let t424 = t354 + t355 + t356 + t63 * t418 + t72 * t419 + t53 * t420;
-    let t425 = t353 - t358 + t56 * t424 - t53 * t421;
-    let t426 = t360 - t361 + t53 * t422 - t16 * t424;
-    let t427 = p.m4 * (2.0 * t197 * t423 + 2.0 * t198 * t425 + 2.0 * t201 * t426);
-    let t428 = t97 * t420;
-    let t429 = t368 + t369 + t371 + t105 * t418 + t118 * t419 + t428;
-    let t430 = t374 + t375 + t376 + t104 * t418 + t112 * t419 + t92 * t420;
-    let t431 = t367 - t373 + t92 * t429 - t97 * t430;
-    let t432 = t91 * t420;
-    let t433 = t380 + t381 + t383 + t103 * t418 + t111 * t419 + t432;
-    let t434 = t379 - t385 + t97 * t433 - t91 * t429;
-    let t435 = t387 - t388 + t91 * t430 - t92 * t433;
-    let t436 = p.m5 * (2.0 * t224 * t431 + 2.0 * t225 * t434 + 2.0 * t226 * t435);
-    let t437 = t145 * t420;
-    let t438 = t396 + t397 + t399 + t155 * t418 + t173 * t419 + t437;
-    let t439 = t394 - t395 + t145 * t429 - t97 * t438;
-    let t440 = t138 * t420;
-    let t441 = t403 + t404 + t406 + t154 * t418 + t164 * t419 + t440;
-    let t442 = t402 - t408 + t97 * t441 - t138 * t429;
-    let t443 = t410 - t411 + t138 * t438 - t145 * t441;
-    let t444 = p.m6 * (2.0 * t260 * t439 + 2.0 * t261 * t442 + 2.0 * t262 * t443);
-    let t445 = t200 - t199;
-    let t446 = t56 * t217 - t92 * t195;
-    let t447 = t92 * t196 - t16 * t217;
-    let t448 = p.m4 * (2.0 * t197 * t445 + 2.0 * t198 * t446 + 2.0 * t201 * t447);
-    let t449 = p.i4xx * t53 * t92;
-    let t450 = p.i4zz * t53 * t56;
-    let t451 = -t51 - t52;
-    let t452 = t2 * t7 * t9 * t11 + t3 * t6 * t9 * t11;
-    let t453 = t59 * t452;
-    let t454 = t68 * (t1 * t8 * t11 + t0 * t2 * t6 * t9 * t11 - t0 * t3 * t7 * t9 * t11)
-        + t79 * (t1 * t2 * t6 * t9 * t11 - t0 * t8 * t11 - t1 * t3 * t7 * t9 * t11)
-        + t453;
-    let t455 = t68 * (t60 - t61 + t62) + t79 * t298 + t59 * t451;
-    let t456 = t221 * t451 + t92 * t454 - t217 * t452 - t97 * t455;
-    let t457 = -t2 * t7 * t9 * t10 - t3 * t6 * t9 * t10;
-    let t458 = t59 * t457;
-    let t459 = t68 * (t0 * t3 * t7 * t9 * t10 - t1 * t8 * t10 - t0 * t2 * t6 * t9 * t10)
-        + t79 * (t0 * t8 * t10 - t1 * t2 * t6 * t9 * t10 + t1 * t3 * t7 * t9 * t10)
-        + t458;
-    let t460 = t216 * t452 + t97 * t459 - t221 * t457 - t91 * t454;
-    let t461 = t217 * t457 + t91 * t455 - t216 * t451 - t92 * t459;
-    let t462 = p.m5 * (2.0 * t224 * t456 + 2.0 * t225 * t460 + 2.0 * t226 * t461);
-    let t463 = p.i5xx * t91 * t457;
-    let t464 = p.i5yy * t92 * t451;
-    let t465 = p.i5zz * t97 * t452;
-    let t466 = t2 * t7 * t9 * t10 * t13 - t2 * t7 * t8 * t12 + t3 * t6 * t9 * t10 * t13
-        - t3 * t6 * t8 * t12;
-    let t467 = t59 * t466;
-    let t468 = t68
-        * (t0 * t2 * t6 * t9 * t10 * t13 - t0 * t2 * t6 * t8 * t12
-            - t0 * t3 * t7 * t9 * t10 * t13 + t0 * t3 * t7 * t8 * t12 + t1 * t9 * t12
-            + t1 * t8 * t10 * t13)
-        + t79
-            * (t1 * t2 * t6 * t9 * t10 * t13 - t0 * t9 * t12 - t0 * t8 * t10 * t13
-                - t1 * t2 * t6 * t8 * t12 - t1 * t3 * t7 * t9 * t10 * t13
-                + t1 * t3 * t7 * t8 * t12) + t467;
-    let t469 = t257 * t466 + t145 * t454 - t256 * t452 - t97 * t468;
-    let t470 = -t2 * t7 * t9 * t10 * t12 - t2 * t7 * t8 * t13 - t3 * t6 * t9 * t10 * t12
-        - t3 * t6 * t8 * t13;
-    let t471 = t59 * t470;
-    let t472 = t68
-        * (t0 * t3 * t7 * t9 * t10 * t12 - t0 * t2 * t6 * t9 * t10 * t12
-            - t0 * t2 * t6 * t8 * t13 + t0 * t3 * t7 * t8 * t13 + t1 * t9 * t13
-            - t1 * t8 * t10 * t12)
-        + t79
-            * (t0 * t8 * t10 * t12 - t0 * t9 * t13 - t1 * t2 * t6 * t9 * t10 * t12
-                - t1 * t2 * t6 * t8 * t13 + t1 * t3 * t7 * t9 * t10 * t12
-                + t1 * t3 * t7 * t8 * t13) + t471;
-    let t473 = t254 * t452 + t97 * t472 - t257 * t470 - t138 * t454;
-    let t474 = t256 * t470 + t138 * t468 - t254 * t466 - t145 * t472;
-    let t475 = p.m6 * (2.0 * t260 * t469 + 2.0 * t261 * t473 + 2.0 * t262 * t474);
-    let t476 = p.i6xx * t138 * t470;
-    let t477 = p.i6yy * t145 * t466;
-    let t478 = p.i6zz * t97 * t452;
-    let t479 = t90 - t87 - t88 - t89;
-    let t480 = t59 * t479;
-    let t481 = t68 * (t98 - t99 + t100 + t101 + t102) + t79 * t305 + t480;
-    let t482 = t92 * t481 - t217 * t479;
-    let t483 = t216 * t479 - t91 * t481;
-    let t484 = t223 - t222;
-    let t485 = p.m5 * (2.0 * t224 * t482 + 2.0 * t225 * t483 + 2.0 * t226 * t484);
-    let t486 = p.i5xx * t91 * t97;
-    let t487 = p.i5zz * t97 * t479;
-    let t488 = t2 * t7 * t8 * t11 * t13 - t2 * t6 * t10 * t13 + t3 * t6 * t8 * t11 * t13
-        + t3 * t7 * t10 * t13;
-    let t489 = t59 * t488;
-    let t490 = t68
-        * (t0 * t2 * t6 * t8 * t11 * t13 + t0 * t2 * t7 * t10 * t13
-            + t0 * t3 * t6 * t10 * t13 - t0 * t3 * t7 * t8 * t11 * t13
-            - t1 * t9 * t11 * t13)
-        + t79
-            * (t0 * t9 * t11 * t13 + t1 * t2 * t6 * t8 * t11 * t13
-                + t1 * t2 * t7 * t10 * t13 + t1 * t3 * t6 * t10 * t13
-                - t1 * t3 * t7 * t8 * t11 * t13) + t489;
-    let t491 = t257 * t488 + t145 * t481 - t256 * t479 - t97 * t490;
-    let t492 = t2 * t6 * t10 * t12 - t2 * t7 * t8 * t11 * t12 - t3 * t6 * t8 * t11 * t12
-        - t3 * t7 * t10 * t12;
-    let t493 = t59 * t492;
-    let t494 = t68
-        * (t0 * t3 * t7 * t8 * t11 * t12 - t0 * t2 * t6 * t8 * t11 * t12
-            - t0 * t2 * t7 * t10 * t12 - t0 * t3 * t6 * t10 * t12 + t1 * t9 * t11 * t12)
-        + t79
-            * (t1 * t3 * t7 * t8 * t11 * t12 - t0 * t9 * t11 * t12
-                - t1 * t2 * t6 * t8 * t11 * t12 - t1 * t2 * t7 * t10 * t12
-                - t1 * t3 * t6 * t10 * t12) + t493;
-    let t495 = t254 * t479 + t97 * t494 - t257 * t492 - t138 * t481;
-    let t496 = t256 * t492 + t138 * t490 - t254 * t488 - t145 * t494;
-    let t497 = p.m6 * (2.0 * t260 * t491 + 2.0 * t261 * t495 + 2.0 * t262 * t496);
-    let t498 = p.i6xx * t138 * t492;
-    let t499 = p.i6yy * t145 * t488;
-    let t500 = p.i6zz * t97 * t479;
-    let t501 = t134 - t132 - t133 - t135 + t136 + t137;
-    let t502 = t59 * t501;
-    let t503 = t68 * (t147 - t146 + t148 + t149 + t150 - t151 + t152 + t153) + t79 * t311
-        + t502;
-    let t504 = t257 * t501 - t97 * t503;
-    let t505 = t259 - t258;
-    let t506 = t138 * t503 - t254 * t501;
-    let t507 = p.m6 * (2.0 * t260 * t504 + 2.0 * t261 * t505 + 2.0 * t262 * t506);
-    let t508 = p.i6xx * t138 * t145;
-    let t509 = p.i6yy * t145 * t501;
-    let t510 = t188 * t192;
-    let t511 = t191 * t327;
-    let t512 = p.i4xx * t9 * t44;
-    let t513 = p.i4zz * t8 * t47;
-    let t514 = t58 - t5 - t23 - t24 - t57;
-    let t515 = t50 * (t94 - t93 + t95 + t96);
-    let t516 = t370 + t371 + t86 * t514 + t515;
-    let t517 = t50 * t479;
-    let t518 = t382 + t383 + t84 * t514 + t517;
-    let t519 = t9 * t11 * t518 + t9 * t10 * t516;
-    let t520 = p.i5xx * t9 * t10 * t84;
-    let t521 = p.i5yy * t8 * t85;
-    let t522 = p.i5zz * t9 * t11 * t86;
-    let t523 = t50 * (t139 + t140 + t141 + t142 + t143 - t144);
-    let t524 = t398 + t399 + t131 * t514 + t523;
-    let t525 = t123 * t516 - t9 * t11 * t524;
-    let t526 = t50 * t501;
-    let t527 = t405 + t406 + t130 * t514 + t526;
-    let t528 = t9 * t11 * t527 - t122 * t516;
-    let t529 = t122 * t524 - t123 * t527;
-    let t530 = p.i6xx * t122 * t130;
-    let t531 = p.i6yy * t123 * t131;
-    let t532 = p.i6zz * t9 * t11 * t86;
-    let t533 = p.m3 * (t510 + t511 + p.a2 * t6 * t186 - p.a2 * t7 * t188);
-    let t534 = p.m4
-        * (t204 * t423 + p.a2 * t6 * t8 * t197 - p.a2 * t7 * t198 + t190 * t425
-            + t208 * t426 + p.a2 * t6 * t9 * t201);
-    let t535 = t58 - t23 - t24 - t57;
-    let t536 = t371 + t428 + t515 + t86 * t535;
-    let t537 = -t8 * t536 - p.a2 * t7 * t9 * t9 * t11;
-    let t538 = t383 + t432 + t517 + t84 * t535;
-    let t539 = t9 * t11 * t538 + t9 * t10 * t536;
-    let t540 = t8 * t538 - p.a2 * t7 * t9 * t9 * t10;
-    let t541 = p.m5
-        * (t235 * t431 + t224 * t537 + t236 * t434 + t225 * t539 + t238 * t435
-            + t226 * t540);
-    let t542 = t399 + t437 + t523 + t131 * t535;
-    let t543 = t123 * t536 - t9 * t11 * t542;
-    let t544 = t406 + t440 + t526 + t130 * t535;
-    let t545 = t9 * t11 * t544 - t122 * t536;
-    let t546 = t122 * t542 - t123 * t544;
-    let t547 = p.m6
-        * (t268 * t439 + t260 * t543 + t269 * t442 + t261 * t545 + t270 * t443
-            + t262 * t546);
-    let t548 = t206 - t205 + t207;
-    let t549 = p.m4
-        * (t204 * t445 + t197 * t548 + t190 * t446 + t208 * t447 + t201 * t204);
-    let t550 = p.i4xx * t8 * t53;
-    let t551 = p.i4xx * t9 * t92;
-    let t552 = p.i4zz * t9 * t56;
-    let t553 = p.i4zz * t8 * t53;
-    let t554 = t453 + t50 * (t2 * t6 * t9 * t11 - t3 * t7 * t9 * t11) + p.d3 * t8 * t11;
-    let t555 = p.d3 * t9 - p.a2 * t6 * t8 - p.a3 * t8;
-    let t556 = t9 * t232 - t8 * t554 - t8 * t11 * t229 - t9 * t11 * t555;
-    let t557 = t458 + t50 * (t3 * t7 * t9 * t10 - t2 * t6 * t9 * t10) - p.d3 * t8 * t10;
-    let t558 = t8 * t11 * t228 + t9 * t11 * t557 + t8 * t10 * t232 + t9 * t10 * t554;
-    let t559 = t8 * t557 - t8 * t10 * t229 - t9 * t10 * t555 - t9 * t228;
-    let t560 = p.m5
-        * (t235 * t456 + t224 * t556 + t236 * t460 + t225 * t558 + t238 * t461
-            + t226 * t559);
-    let t561 = p.i5xx * t8 * t10 * t91;
-    let t562 = p.i5xx * t9 * t10 * t457;
-    let t563 = p.i5yy * t9 * t92;
-    let t564 = p.i5yy * t8 * t451;
-    let t565 = p.i5zz * t8 * t11 * t97;
-    let t566 = p.i5zz * t9 * t11 * t452;
-    let t567 = t8 * t10 * t13 + t9 * t12;
-    let t568 = t467
-        + t50
-            * (t2 * t6 * t9 * t10 * t13 - t2 * t6 * t8 * t12 - t3 * t7 * t9 * t10 * t13
-                + t3 * t7 * t8 * t12) + p.d3 * t567;
-    let t569 = t265 * t567 + t123 * t554 - t8 * t11 * t264 - t9 * t11 * t568;
-    let t570 = t9 * t13 - t8 * t10 * t12;
-    let t571 = t471
-        + t50
-            * (t3 * t7 * t9 * t10 * t12 - t2 * t6 * t9 * t10 * t12 - t2 * t6 * t8 * t13
-                + t3 * t7 * t8 * t13) + p.d3 * t570;
-    let t572 = t8 * t11 * t263 + t9 * t11 * t571 - t265 * t570 - t122 * t554;
-    let t573 = t264 * t570 + t122 * t568 - t263 * t567 - t123 * t571;
-    let t574 = p.m6
-        * (t268 * t469 + t260 * t569 + t269 * t473 + t261 * t572 + t270 * t474
-            + t262 * t573);
-    let t575 = p.i6xx * t138 * t570;
-    let t576 = p.i6xx * t122 * t470;
-    let t577 = p.i6yy * t145 * t567;
-    let t578 = p.i6yy * t123 * t466;
-    let t579 = p.i6zz * t8 * t11 * t97;
-    let t580 = p.i6zz * t9 * t11 * t452;
-    let t581 = t227 + t480 + t50 * (t81 - t80 + t82 + t83);
-    let t582 = -t237 - t8 * t581;
-    let t583 = t9 * t10 * t228 + t9 * t10 * t581;
-    let t584 = t233 + t234;
-    let t585 = p.m5
-        * (t235 * t482 + t224 * t582 + t236 * t483 + t225 * t583 + t238 * t484
-            + t226 * t584);
-    let t586 = p.i5xx * t9 * t11 * t91;
-    let t587 = p.i5xx * t9 * t10 * t97;
-    let t588 = p.i5zz * t9 * t10 * t97;
-    let t589 = p.i5zz * t9 * t11 * t479;
-    let t590 = t489
-        + t50
-            * (t2 * t6 * t8 * t11 * t13 + t2 * t7 * t10 * t13 + t3 * t6 * t10 * t13
-                - t3 * t7 * t8 * t11 * t13) - p.d3 * t9 * t11 * t13;
-    let t591 = t123 * t581 - t9 * t11 * t13 * t265 - t9 * t10 * t264 - t9 * t11 * t590;
-    let t592 = t493
-        + t50
-            * (t3 * t7 * t8 * t11 * t12 - t2 * t6 * t8 * t11 * t12 - t2 * t7 * t10 * t12
-                - t3 * t6 * t10 * t12) + p.d3 * t9 * t11 * t12;
-    let t593 = t9 * t10 * t263 + t9 * t11 * t592 - t9 * t11 * t12 * t265 - t122 * t581;
-    let t594 = t9 * t11 * t12 * t264 + t122 * t590 + t9 * t11 * t13 * t263 - t123 * t592;
-    let t595 = p.m6
-        * (t268 * t491 + t260 * t591 + t269 * t495 + t261 * t593 + t270 * t496
-            + t262 * t594);
-    let t596 = p.i6xx * t9 * t11 * t12 * t138;
-    let t597 = p.i6xx * t122 * t492;
-    let t598 = p.i6yy * t9 * t11 * t13 * t145;
-    let t599 = p.i6yy * t123 * t488;
-    let t600 = p.i6zz * t9 * t10 * t97;
-    let t601 = p.i6zz * t9 * t11 * t479;
-    let t602 = t502 + t50 * (t125 - t124 + t126 + t127 + t128 - t129) + p.d3 * t121;
-    let t603 = t121 * t265 - t9 * t11 * t602;
-    let t604 = t267 - t266;
-    let t605 = t122 * t602 - t121 * t263;
-    let t606 = p.m6
-        * (t268 * t504 + t260 * t603 + t269 * t505 + t261 * t604 + t270 * t506
-            + t262 * t605);
-    let t607 = p.i6xx * t123 * t138;
-    let t608 = p.i6xx * t122 * t145;
-    let t609 = p.i6yy * t121 * t145;
-    let t610 = p.i6yy * t123 * t501;
-    let t611 = p.m3 * (t193 * t327 - p.r3z * t188);
-    let t612 = p.m4 * (t209 * t352 + p.a3 * t359 + t210 * t362);
-    let t613 = p.m5 * (t241 * t378 + p.d4 * t9 * t386 + t242 * t389);
-    let t614 = p.m6 * (t276 * t401 + t277 * t409 + t242 * t412);
-    let t615 = t206 + t207;
-    let t616 = p.m4
-        * (t209 * t445 + t197 * t615 + p.a3 * t446 + t210 * t447 + t201 * t209);
-    let t617 = p.m5
-        * (t241 * t456 + p.d4 * t9 * t10 * t224 + p.d4 * t8 * t225 + p.d4 * t9 * t460
-            + t242 * t461 - p.d4 * t9 * t11 * t226);
-    let t618 = p.d4 * t9 * t10 * t12 + p.d4 * t8 * t13 + p.r6z * t9 * t12
-        + p.r6z * t8 * t10 * t13;
-    let t619 = p.d4 * t8 * t12 - p.d4 * t9 * t10 * t13 - p.r6z * t9 * t13
-        + p.r6z * t8 * t10 * t12;
-    let t620 = p.m6
-        * (t276 * t469 + t260 * t618 + t277 * t473 + t261 * t619 - p.d4 * t9 * t11 * t262
-            + t242 * t474);
-    let t621 = t240 - t239;
-    let t622 = p.m5
-        * (t241 * t482 + t224 * t242 + p.d4 * t9 * t483 + t242 * t484 + t226 * t621);
-    let t623 = p.a3 * t10 * t12 + p.d4 * t8 * t11 * t12 - p.r6z * t9 * t11 * t13;
-    let t624 = -p.a3 * t10 * t13 - p.d4 * t8 * t11 * t13 - p.r6z * t9 * t11 * t12;
-    let t625 = p.m6
-        * (t276 * t491 + t260 * t623 + t277 * t495 + t261 * t624 + t262 * t621
-            + t242 * t496);
-    let t626 = t272 - t271 - t273 + t274 - t275;
-    let t627 = p.m6
-        * (t276 * t504 + t260 * t277 + t277 * t505 + t261 * t626 + t242 * t506);
-    let t628 = p.i4yy * t19;
-    let t629 = p.i5xx * t11 * t84;
-    let t630 = p.i5zz * t10 * t86;
-    let t631 = p.m6 * (-p.r6z * t11 * t13 * t401 - p.r6z * t11 * t12 * t409);
-    let t632 = p.i6xx * t11 * t12 * t130;
-    let t633 = p.i6yy * t11 * t13 * t131;
-    let t634 = p.i6zz * t10 * t86;
-    let t635 = p.m6 * (-p.r6z * t11 * t13 * t439 - p.r6z * t11 * t12 * t442);
-    let t636 = p.i5xx * t10 * t91;
-    let t637 = p.i5xx * t11 * t97;
-    let t638 = p.i5zz * t11 * t97;
-    let t639 = p.i5zz * t10 * t479;
-    let t640 = p.m6
-        * (-p.r6z * t10 * t13 * t260 - p.r6z * t11 * t13 * t491
-            - p.r6z * t10 * t12 * t261 - p.r6z * t11 * t12 * t495);
-    let t641 = p.i6xx * t10 * t12 * t138;
-    let t642 = p.i6xx * t11 * t12 * t492;
-    let t643 = p.i6yy * t10 * t13 * t145;
-    let t644 = p.i6yy * t11 * t13 * t488;
-    let t645 = p.i6zz * t11 * t97;
-    let t646 = p.i6zz * t10 * t479;
-    let t647 = p.m6
-        * (p.r6z * t11 * t13 * t261 - p.r6z * t11 * t12 * t260 - p.r6z * t11 * t13 * t504
-            - p.r6z * t11 * t12 * t505);
-    let t648 = p.i6xx * t11 * t13 * t138;
-    let t649 = p.i6xx * t11 * t12 * t145;
-    let t650 = p.i6yy * t11 * t12 * t145;
-    let t651 = p.i6yy * t11 * t13 * t501;
-    let t652 = p.i5yy * t85;
-    let t653 = p.m6 * (p.r6z * t13 * t409 - p.r6z * t12 * t401);
-    let t654 = p.i6xx * t13 * t130;
-    let t655 = p.i6yy * t12 * t131;
-    let t656 = p.m6 * (p.r6z * t13 * t442 - p.r6z * t12 * t439);
-    let t657 = p.i5yy * t451;
-    let t658 = p.m6 * (p.r6z * t13 * t473 - p.r6z * t12 * t469);
-    let t659 = p.i6xx * t13 * t470;
-    let t660 = p.i6yy * t12 * t466;
-    let t661 = p.m6
-        * (p.r6z * t13 * t260 - p.r6z * t12 * t504 + p.r6z * t12 * t261
-            + p.r6z * t13 * t505);
-    let t662 = p.i6xx * t12 * t138;
-    let t663 = p.i6xx * t13 * t145;
-    let t664 = p.i6yy * t13 * t145;
-    let t665 = p.i6yy * t12 * t501;
-    let t666 = p.i6zz * t3 * t6 * t10;
-    let t667 = p.i6zz * t3 * t7 * t8 * t11;
-    let t668 = p.i6zz * t2 * t6 * t8 * t11;
-    let t669 = p.i6zz * t2 * t7 * t10;
-    let t670 = p.i6zz * t2 * t7 * t9 * t11;
-    let t671 = p.i6zz * t3 * t6 * t9 * t11;
-    let t672 = p.i6zz * t2 * t6 * t11;
-    let t673 = p.i6zz * t2 * t7 * t8 * t10;
-    let t674 = p.i6zz * t3 * t6 * t8 * t10;
-    let t675 = p.i6zz * t3 * t7 * t11;
-    let t676 = p.m3 * (2.0 * p.a2 * t6 * t192 - 2.0 * p.a2 * t7 * t191);
-    let t677 = p.m4
-        * (2.0 * p.a2 * t6 * t8 * t204 - 2.0 * p.a2 * t7 * t190
-            + 2.0 * p.a2 * t6 * t9 * t208);
-    let t678 = p.m5 * (2.0 * t235 * t537 + 2.0 * t236 * t539 + 2.0 * t238 * t540);
-    let t679 = p.m6 * (2.0 * t268 * t543 + 2.0 * t269 * t545 + 2.0 * t270 * t546);
-    let t680 = p.m4 * (2.0 * t204 * t548 + 2.0 * t204 * t208);
-    let t681 = p.i4xx * t8 * t9;
-    let t682 = p.i4zz * t8 * t9;
-    let t683 = p.m5 * (2.0 * t235 * t556 + 2.0 * t236 * t558 + 2.0 * t238 * t559);
-    let t684 = p.i5xx * t8 * t9 * t10 * t10;
-    let t685 = p.i5yy * t8 * t9;
-    let t686 = p.i5zz * t8 * t9 * t11 * t11;
-    let t687 = p.m6 * (2.0 * t268 * t569 + 2.0 * t269 * t572 + 2.0 * t270 * t573);
-    let t688 = p.i6xx * t122 * t570;
-    let t689 = p.i6yy * t123 * t567;
-    let t690 = p.i6zz * t8 * t9 * t11 * t11;
-    let t691 = p.m5 * (2.0 * t235 * t582 + 2.0 * t236 * t583 + 2.0 * t238 * t584);
-    let t692 = p.i5xx * t9 * t9 * t10 * t11;
-    let t693 = p.i5zz * t9 * t9 * t10 * t11;
-    let t694 = p.m6 * (2.0 * t268 * t591 + 2.0 * t269 * t593 + 2.0 * t270 * t594);
-    let t695 = p.i6xx * t9 * t11 * t12 * t122;
-    let t696 = p.i6yy * t9 * t11 * t13 * t123;
-    let t697 = p.i6zz * t9 * t9 * t10 * t11;
-    let t698 = p.m6 * (2.0 * t268 * t603 + 2.0 * t269 * t604 + 2.0 * t270 * t605);
-    let t699 = p.i6xx * t122 * t123;
-    let t700 = p.i6yy * t121 * t123;
-    let t701 = p.m4 * (t209 * t548 + t204 * t615 + t204 * t210 + t208 * t209);
-    let t702 = p.m5
-        * (t241 * t556 + p.d4 * t9 * t10 * t235 + p.d4 * t8 * t236 + p.d4 * t9 * t558
-            + t242 * t559 - p.d4 * t9 * t11 * t238);
-    let t703 = p.m6
-        * (t276 * t569 + t268 * t618 + t277 * t572 + t269 * t619 - p.d4 * t9 * t11 * t270
-            + t242 * t573);
-    let t704 = p.m5
-        * (t241 * t582 + t235 * t242 + p.d4 * t9 * t583 + t242 * t584 + t238 * t621);
-    let t705 = p.m6
-        * (t276 * t591 + t268 * t623 + t277 * t593 + t269 * t624 + t270 * t621
-            + t242 * t594);
-    let t706 = p.m6
-        * (t276 * t603 + t268 * t277 + t277 * t604 + t269 * t626 + t242 * t605);
-    let t707 = p.m6 * (-p.r6z * t11 * t13 * t543 - p.r6z * t11 * t12 * t545);
-    let t708 = p.i5xx * t8 * t10 * t11;
-    let t709 = p.i5zz * t8 * t10 * t11;
-    let t710 = p.i6zz * t8 * t10 * t11;
-    let t711 = p.i5xx * t9 * t11 * t11;
-    let t712 = p.i5xx * t9 * t10 * t10;
-    let t713 = p.i5zz * t9 * t11 * t11;
-    let t714 = p.i5zz * t9 * t10 * t10;
-    let t715 = p.m6
-        * (-p.r6z * t10 * t13 * t268 - p.r6z * t11 * t13 * t591
-            - p.r6z * t10 * t12 * t269 - p.r6z * t11 * t12 * t593);
-    let t716 = p.i6xx * t10 * t12 * t122;
-    let t717 = p.i6xx * t9 * t11 * t11 * t12 * t12;
-    let t718 = p.i6yy * t10 * t13 * t123;
-    let t719 = p.i6yy * t9 * t11 * t11 * t13 * t13;
-    let t720 = p.i6zz * t9 * t11 * t11;
-    let t721 = p.i6zz * t9 * t10 * t10;
-    let t722 = p.m6
-        * (p.r6z * t11 * t13 * t269 - p.r6z * t11 * t12 * t268 - p.r6z * t11 * t13 * t603
-            - p.r6z * t11 * t12 * t604);
-    let t723 = p.i6xx * t11 * t13 * t122;
-    let t724 = p.i6xx * t11 * t12 * t123;
-    let t725 = p.i6yy * t11 * t12 * t123;
-    let t726 = p.i6yy * t11 * t13 * t121;
-    let t727 = p.m6 * (p.r6z * t13 * t545 - p.r6z * t12 * t543);
-    let t728 = p.i5yy * t9;
-    let t729 = p.m6 * (p.r6z * t13 * t572 - p.r6z * t12 * t569);
-    let t730 = p.i6xx * t13 * t570;
-    let t731 = p.i6yy * t12 * t567;
-    let t732 = p.i6xx * t9 * t11 * t12 * t13;
-    let t733 = p.i6yy * t9 * t11 * t12 * t13;
-    let t734 = p.m6
-        * (p.r6z * t13 * t268 - p.r6z * t12 * t603 + p.r6z * t12 * t269
-            + p.r6z * t13 * t604);
-    let t735 = p.i6xx * t12 * t122;
-    let t736 = p.i6xx * t13 * t123;
-    let t737 = p.i6yy * t13 * t123;
-    let t738 = p.i6yy * t12 * t121;
-    let t739 = p.i6zz * t8 * t11;
-    let t740 = p.i6zz * t9 * t10;
-    let t741 = p.m4 * (2.0 * t209 * t615 + 2.0 * t209 * t210);
-    let t742 = p.d4 * t9 * t11 * t242;
-    let t743 = p.m5
-        * (2.0 * p.d4 * t9 * t10 * t241 + 2.0 * p.d4 * p.d4 * t8 * t9 - 2.0 * t742);
-    let t744 = p.m6 * (2.0 * t276 * t618 - 2.0 * t742 + 2.0 * t277 * t619);
-    let t745 = t242 * t621;
-    let t746 = p.m5 * (2.0 * t241 * t242 + 2.0 * t745);
-    let t747 = p.m6 * (2.0 * t745 + 2.0 * t276 * t623 + 2.0 * t277 * t624);
-    let t748 = p.m6 * (2.0 * t276 * t277 + 2.0 * t277 * t626);
-    let t749 = p.d4 * p.m6 * p.r6z * t8 * t11;
-    let t750 = p.m6 * p.r6z * p.r6z * t9 * t11 * t11;
-    let t751 = p.m6 * p.r6z * p.r6z * t9 * t10 * t10;
-    let t752 = p.i6xx * t8 * t10 * t12 * t13;
-    let t753 = p.i6xx * t9 * t11 * t11;
-    let t754 = p.i6xx * t9 * t10 * t10;
-    let t755 = p.i6xx * t9 * t11 * t11 * t13 * t13;
-    let t756 = p.i6xx * t9 * t10 * t10 * t13 * t13;
-    let t757 = p.i6yy * t8 * t10 * t12 * t13;
-    let t758 = p.i6yy * t9 * t10 * t10 * t13 * t13;
-    let t759 = p.i6xx * t8 * t11 * t13 * t13;
-    let t760 = p.i6xx * t8 * t11 * t12 * t12;
-    let t761 = p.i6xx * t9 * t10 * t11 * t12 * t13;
-    let t762 = p.i6yy * t8 * t11 * t13 * t13;
-    let t763 = p.i6yy * t8 * t11 * t12 * t12;
-    let t764 = p.i6yy * t9 * t10 * t11 * t12 * t13;
-    let t765 = p.m6 * p.r6z * p.r6z * t9;
-    let t766 = p.i6xx * t9 * t13 * t13;
-    let t767 = p.i6yy * t9;
-    let t768 = p.i6yy * t9 * t13 * t13;
-    let t769 = p.i6xx * t8 * t12 * t13;
-    let t770 = p.i6xx * t9 * t10 * t13 * t13;
-    let t771 = p.i6xx * t9 * t10 * t12 * t12;
-    let t772 = p.i6yy * t8 * t12 * t13;
-    let t773 = p.i6yy * t9 * t10 * t13 * t13;
-    let t774 = p.i6yy * t9 * t10 * t12 * t12;
-    let t775 = p.i5xx * t10 * t11;
-    let t776 = p.i6yy * t10 * t11 * t13 * t13;
-    let t777 = p.m6 * p.r6z * p.r6z * t10 * t11;
-    let t778 = p.i5zz * t10 * t11;
-    let t779 = p.i6xx * t10 * t11;
-    let t780 = p.i6xx * t10 * t11 * t13 * t13;
-    let t781 = p.i6zz * t10 * t11;
-    let t782 = p.i6yy * t11 * t11 * t12 * t13;
-    let t783 = p.i6xx * t11 * t11 * t12 * t13;
-    let t784 = p.i6xx * t11 * t13 * t13;
-    let t785 = p.i6xx * t11 * t12 * t12;
-    let t786 = p.i6yy * t11 * t13 * t13;
-    let t787 = p.i6yy * t11 * t12 * t12;
-    let t788 = p.i6zz * t11;
-    let t789 = p.i6xx * t12 * t13;
-    let t790 = p.i6yy * t12 * t13;
-    let t791 = t315 + t316 - t317 + 0.5 * t329 + t330 + t331 + 0.5 * t363 + t364 + t365
-        + t366 + 0.5 * t390 + t391 + t392 + t393 + 0.5 * t413 + t414 + t415 + t416;
-    let t792 = t330 + t331 + t364 + t365 + t366 + t391 + t392 + t393 + t414 + t415 + t416
-        + 0.5 * t417 + 0.5 * t427 + 0.5 * t436 + 0.5 * t444;
-    let t793 = 0.5 * t448 + t449 + t450 + 0.5 * t462 + t463 + t464 + t465 + 0.5 * t475
-        + t476 + t477 + t478;
-    let t794 = 0.5 * t485 + t486 + t487 + 0.5 * t497 + t498 + t499 + t500;
-    let t795 = 0.5 * t507 + t508 + t509;
-    let t796 = dq1
-        * (p.m3 * t16 * t187
-            * (t33 * t291 + t28 * (t40 - t15 - t41 + t42) + t28 * t43 + t33 * t36)
-            + 0.5 * p.m4 * (2.0 * t197 * t297 + 2.0 * t198 * t300 + 2.0 * t201 * t301)
-            + 0.5 * p.m5 * (2.0 * t224 * t304 + 2.0 * t225 * t307 + 2.0 * t226 * t308)
-            + 0.5 * p.m6 * (2.0 * t260 * t310 + 2.0 * t261 * t313 + 2.0 * t262 * t314))
-        + dq2 * t791 + dq3 * t792 + dq4 * t793 + dq5 * t794 + dq6 * t795;
-    let t797 = t513 - t512 - t520 - t521 + t522 + t530 + t531 + t532 + 0.5 * t533
-        + 0.5 * t534 + 0.5 * t541 + 0.5 * t547 + 0.5 * t611 + 0.5 * t612 + 0.5 * t613
-        + 0.5 * t614;
-    let t798 = 0.5 * t549 - 0.5 * t550 - 0.5 * t551 - 0.5 * t552 + 0.5 * t553
-        + 0.5 * t560 - 0.5 * t561 - 0.5 * t562 + 0.5 * t563 - 0.5 * t564 + 0.5 * t565
-        + 0.5 * t566 + 0.5 * t574 + 0.5 * t575 + 0.5 * t576 + 0.5 * t577 + 0.5 * t578
-        + 0.5 * t579 + 0.5 * t580 + 0.5 * t628 + 0.5 * t629 + 0.5 * t630 + 0.5 * t631
-        + 0.5 * t632 - 0.5 * t633 + 0.5 * t634;
-    let t799 = 0.5 * t585 + 0.5 * t586 - 0.5 * t587 + 0.5 * t588 + 0.5 * t589
-        + 0.5 * t595 + 0.5 * t596 + 0.5 * t597 - 0.5 * t598 + 0.5 * t599 + 0.5 * t600
-        + 0.5 * t601 - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655;
-    let t800 = 0.5 * t606 + 0.5 * t607 + 0.5 * t608 + 0.5 * t609 + 0.5 * t610
-        - 0.5 * t666 + 0.5 * t667 - 0.5 * t668 - 0.5 * t669;
-    let t801 = dq1 * t791
-        + dq2
-            * (p.m2 * (p.r2y * p.r2z * t3 - p.r2z * t2 * t174) + p.m3 * (t510 + t511)
-                + p.m4 * (t204 * t352 + t190 * t359 + t208 * t362) - t512 + t513
-                + p.m5
-                    * (t235 * t378 - t8 * t224 * t516 + t236 * t386 + t225 * t519
-                        + t238 * t389 + t8 * t226 * t518) - t520 - t521 + t522
-                + p.m6
-                    * (t268 * t401 + t260 * t525 + t269 * t409 + t261 * t528
-                        + t270 * t412 + t262 * t529) + t530 + t531 + t532) + dq3 * t797
-        + dq4 * t798 + dq5 * t799 + dq6 * t800;
-    let t802 = 0.5 * t553 - 0.5 * t550 - 0.5 * t551 - 0.5 * t552 - 0.5 * t561
-        - 0.5 * t562 + 0.5 * t563 - 0.5 * t564 + 0.5 * t565 + 0.5 * t566 + 0.5 * t575
-        + 0.5 * t576 + 0.5 * t577 + 0.5 * t578 + 0.5 * t579 + 0.5 * t580 + 0.5 * t616
-        + 0.5 * t617 + 0.5 * t620 + 0.5 * t628 + 0.5 * t629 + 0.5 * t630 + 0.5 * t632
-        - 0.5 * t633 + 0.5 * t634 + 0.5 * t635;
-    let t803 = 0.5 * t586 - 0.5 * t587 + 0.5 * t588 + 0.5 * t589 + 0.5 * t596
-        + 0.5 * t597 - 0.5 * t598 + 0.5 * t599 + 0.5 * t600 + 0.5 * t601 + 0.5 * t622
-        + 0.5 * t625 - 0.5 * t652 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656;
-    let t804 = 0.5 * t607 + 0.5 * t608 + 0.5 * t609 + 0.5 * t610 + 0.5 * t627
-        - 0.5 * t666 + 0.5 * t667 - 0.5 * t668 - 0.5 * t669;
-    let t805 = dq1 * t792 + dq2 * t797
+    let t20 = t3 * t4 * t6;
+    let t21 = t2 * t7;
+    let t22 = t20 + t21;
+    let t23 = t3 * t4 * t7;
+    let t24 = t2 * t6;
+    let t25 = t24 - t23;
+    let t26 = t0 * t16;
+    let t27 = t1 * t22;
+    let t28 = t0 * t19;
+    let t29 = t1 * t25;
+    let t30 = t0 * t22;
+    let t31 = t1 * t16 + t30;
+    let t32 = t1 * t19;
+    let t33 = t0 * t25;
+    let t34 = t32 + t33;
+    let t35 = p.r2y * p.r2y;
+    let t36 = p.a2 * t3;
+    let t37 = p.a3 + p.r3x;
+    let t38 = p.r3z * p.r3z;
+    let t39 = p.d3 * t5;
+    let t40 = p.a3 * t4;
+    let t41 = p.d4 - t36;
+    let t42 = p.d3 * t4;
+    let t43 = p.a3 * t5;
+    let t44 = t42 + t43;
+    let t45 = p.i6zz * t5 * t7;
+    let t46 = p.i6xx * t9 * t9;
+    let t47 = t9 * t9;
+    let t48 = p.a3 * p.m6 * p.r6z * t7;
+    let t49 = p.m6 * p.r6z * p.r6z;
+    let t50 = p.i6yy * t9 * t9;
+    let t51 = 1.0 - t47;
+    let t52 = p.i6xx * t51;
+    let t53 = p.i5xx - p.i5zz - p.i6zz + t49 + t50 + t52;
+    let t54 = t7 * t53;
+    let t55 = t7 * t7 * t53;
+    let t56 = 2.0 * t47 - 1.0;
+    let t57 = p.i6xx * t56;
+    let t58 = 1.0 - 2.0 * t47;
+    let t59 = p.i6yy * t58;
+    let t60 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t57 + t59;
+    let t61 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t55 + t57 + t59;
+    let t62 = t5 * t61;
+    let t63 = p.i6yy - p.i6xx;
+    let t64 = t62 + 2.0 * t4 * t6 * t8 * t9 * t63;
+    let t65 = t5 * t64;
+    let t66 = p.i6xx * (t47 - 1.0);
+    let t67 = p.i5zz - p.i5xx + p.i6zz - t49 - t50 + t66;
+    let t68 = t7 * t67;
+    let t69 = p.a3 * p.m6 * p.r6z * t4;
+    let t70 = t68 + t69;
+    let t71 = t7 * t70;
+    let t72 = -p.m3 - p.m4 - p.m5 - p.m6;
+    let t73 = p.a3 * t72;
+    let t74 = p.m3 * p.r3x;
+    let t75 = p.a3 * (t73 - 2.0 * t74);
+    let t76 = p.m4 + p.m5 + p.m6;
+    let t77 = p.d4 * t76;
+    let t78 = p.m4 * p.r4y;
+    let t79 = p.m6 * p.r6z * t6;
+    let t80 = p.d4 * (t77 + 2.0 * t78 + 2.0 * t79);
+    let t81 = p.r3x * p.r3x;
+    let t82 = p.m3 * (t38 - t81);
+    let t83 = p.m4 * p.r4y * p.r4y;
+    let t84 = p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t49 + t50
+        + t52 + t65 + 2.0 * t71 + t75 + t80 + t82 + t83;
+    let t85 = t2 * t84;
+    let t86 = t6 * t67;
+    let t87 = p.d4 * p.m6 * p.r6z;
+    let t88 = t86 - t87;
+    let t89 = t4 * t88;
+    let t90 = p.i6xx - p.i6yy;
+    let t91 = t5 * t8 * t9 * t90;
+    let t92 = t89 + t91;
+    let t93 = p.m3 * p.r3z;
+    let t94 = t77 + t78 + t79 + t93;
+    let t95 = p.m3 * p.r3x * p.r3z;
+    let t96 = t7 * t92 + p.a3 * t94 + t95;
+    let t97 = t3 * t96;
+    let t98 = p.m6 * p.r6z * t4 * t7;
+    let t99 = t73 - t74 + t98;
+    let t100 = t85 + 2.0 * t97 + p.a2 * t99;
+    let t101 = p.i4xx - p.i4zz + p.i5xx - p.i5yy + t7 * t7 * t67 + p.i6xx * t58
+        + p.i6yy * t56;
+    let t102 = t4 * t6 * t8 * t9 * t90;
+    let t103 = t5 * t101 + 2.0 * t102;
+    let t104 = t5 * t103;
+    let t105 = t54 - t69;
+    let t106 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
+    let t107 = p.d4 * (-p.m4 - p.m5 - p.m6);
+    let t108 = p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t49 - t50
+        + t66 - t83 + t104 + 2.0 * t7 * t105 + p.a3 * (2.0 * t74 + t106)
+        + p.d4 * (t107 - 2.0 * t78 - 2.0 * t79) + p.m3 * (t81 - t38);
+    let t109 = t2 * t96;
+    let t110 = t3 * t108 + 2.0 * t109 + p.a2 * t94;
+    let t111 = t0 * t100 + t1 * t110;
+    let t112 = t2 * t99;
+    let t113 = p.m2 * p.r2x;
+    let t114 = p.r2x * p.r2x;
+    let t115 = p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
+        - p.i6zz + t49 + t50 + t52 + t65 + 2.0 * t71 + t75 + t80 + t82 + t83
+        + p.a2 * (2.0 * t112 + p.a2 * (-p.m2 - p.m3 - p.m4 - p.m5 - p.m6) - 2.0 * t113)
+        + p.m2 * (t35 - t114);
+    let t116 = t87 + t6 * t53;
+    let t117 = t4 * t116;
+    let t118 = t5 * t8 * t9 * t63;
+    let t119 = t117 + t118;
+    let t120 = t7 * t119;
+    let t121 = t107 - t78 - t79 - t93;
+    let t122 = t2 * t121;
+    let t123 = p.a3 * t121;
+    let t124 = t120 - t95 + p.a2 * (t122 - p.m2 * p.r2y) + t123 - p.m2 * p.r2x * p.r2y;
+    let t125 = 2.0 * t3 * t111 + t1 * t115 + 2.0 * t0 * t124;
+    let t126 = t3 * t84;
+    let t127 = t120 - t95 + t123;
+    let t128 = t126 + 2.0 * t2 * t127 + 2.0 * p.a2 * t121;
+    let t129 = t74 - t98 + t106;
+    let t130 = t2 * t129;
+    let t131 = p.a2 * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6);
+    let t132 = p.m6 * p.r6z * (t39 - t40);
+    let t133 = t54 + 2.0 * t132;
+    let t134 = t4 * t61;
+    let t135 = t5 * t6 * t8 * t9 * t90;
+    let t136 = t134 - t48 + 2.0 * t135;
+    let t137 = t6 * t8 * t9 * t63 + t5 * t136 + p.d3 * t99 + p.m3 * p.r3y * t37;
+    let t138 = t2 * t137;
+    let t139 = t5 * t116;
+    let t140 = t4 * t8 * t9 * t90;
+    let t141 = t139 + t140;
+    let t142 = p.m3 * p.r3y * p.r3z;
+    let t143 = t7 * t141 + p.d3 * t94 - t142;
+    let t144 = t138 + t3 * t143
+        + p.a2 * (p.d3 * t72 - p.m2 * p.r2z + p.m3 * p.r3y - p.m6 * p.r6z * t5 * t7)
+        - p.m2 * p.r2x * p.r2z;
+    let t145 = t3 * t137;
+    let t146 = t5 * t88;
+    let t147 = t4 * t8 * t9 * t63;
+    let t148 = t146 + t147;
+    let t149 = t7 * t148;
+    let t150 = t142 + t149 + p.d3 * t121;
+    let t151 = t145 + t2 * t150 - p.m2 * p.r2y * p.r2z;
+    let t152 = t4 * t7 * t53 - p.a3 * p.m6 * p.r6z;
+    let t153 = t3 * t152;
+    let t154 = t2 * t88 + t153;
+    let t155 = t2 * t152;
+    let t156 = t155 + t3 * t116;
+    let t157 = t0 * t154 + t1 * t156;
+    let t158 = t0 * t3 * t60 + t1 * t2 * t60;
+    let t159 = p.i6xx * (t12 + t13) + p.i6yy * (-t12 - t13);
+    let t160 = t7 * t157 + t4 * t158 + 2.0 * t5 * t6 * t8 * t9 * t159;
+    let t161 = t3 * t99;
+    let t162 = t122 + t161;
+    let t163 = t112 + t3 * t94;
+    let t164 = t23 - t24;
+    let t165 = t28 + t1 * t164;
+    let t166 = t17 + t18;
+    let t167 = t29 + t0 * t166;
+    let t168 = p.i6xx * t165 + p.i6yy * t167;
+    let t169 = t3 * t37;
+    let t170 = p.r3z * t2;
+    let t171 = t169 + t170;
+    let t172 = t2 * t37 - p.r3z * t3;
+    let t173 = t3 * t119;
+    let t174 = t54 + t132;
+    let t175 = t173 + t2 * t174 - p.a2 * p.m6 * p.r6z * t4;
+    let t176 = t2 * t119;
+    let t177 = t68 + p.m6 * p.r6z * (t40 - t39);
+    let t178 = t176 + t3 * t177;
+    let t179 = t0 * t175 + t1 * t178;
+    let t180 = p.i4yy + p.i5zz + p.i6zz;
+    let t181 = -p.i4yy - p.i5zz - p.i6zz;
+    let t182 = p.i6yy * t51;
+    let t183 = p.i5yy + t46 + p.m6 * p.r6z * (p.r6z + p.d4 * t6) + t182;
+    let t184 = t3 * t183;
+    let t185 = -p.a2 - p.a3 * t2;
+    let t186 = t184 + p.m6 * p.r6z * t6 * t185;
+    let t187 = t2 * t183 + p.a3 * p.m6 * p.r6z * t3 * t6;
+    let t188 = t0 * t186 + t1 * t187;
+    let t189 = -t20 - t21;
+    let t190 = t15 - t14;
+    let t191 = t1 * t190;
+    let t192 = t0 * t189 + t191;
+    let t193 = p.i6xx * t192 + p.i6yy * t31;
+    let t194 = t0 * t190;
+    let t195 = t27 + t194;
+    let t196 = t3 * t121;
+    let t197 = p.a3 * (2.0 * t74 - 2.0 * t98 + t106);
+    let t198 = p.m3 * (t38 + t81);
+    let t199 = t86 + p.m6 * p.r6z * (t36 - p.d4);
+    let t200 = t147 + t5 * t199;
+    let t201 = p.i5yy + t46 + t182 + p.m6 * p.r6z * (p.r6z + t6 * t41);
+    let t202 = -p.a3 - p.a2 * t2;
+    let t203 = t7 * t8 * t9 * t63;
+    let t204 = t0 * t125;
+    let t205 = t1 * (2.0 * t3 * (t0 * t110 - t1 * t100) + t0 * t115 - 2.0 * t1 * t124);
+    let t206 = t1
+        * (2.0 * t2 * t111
+            + 2.0 * t3 * (t0 * (2.0 * t109 - t126) + t1 * (t2 * t108 - 2.0 * t97))
+            - 2.0 * p.a2 * t1 * t3 * t99 - 2.0 * p.a2 * t0 * t3 * t121);
+    let t207 = t2 * t128;
+    let t208 = t3 * (t85 - 2.0 * t3 * t127);
+    let t209 = t3 * t129;
+    let t210 = p.a2 * t3 * t129;
+    let t211 = t4 * t64;
+    let t212 = t5 * (t134 - 2.0 * t5 * t6 * t8 * t9 * t63);
+    let t213 = p.a3 * p.m6 * p.r6z * t5 * t7;
+    let t214 = t211 + t212 - 2.0 * t213;
+    let t215 = t140 - t146;
+    let t216 = t4 * t103;
+    let t217 = t5 * (t4 * t101 - 2.0 * t135);
+    let t218 = p.a2 * p.m6 * p.r6z * t2 * t5 * t7;
+    let t219 = t147 - t139;
+    let t220 = t1
+        * (2.0 * t3
+            * (t0 * (t2 * t214 + 2.0 * t3 * t7 * t215 - p.a2 * p.m6 * p.r6z * t5 * t7)
+                + t1 * (t3 * (2.0 * t213 + t216 + t217) + 2.0 * t2 * t7 * t215))
+            + t1 * (t211 + t212 - 2.0 * t213 - 2.0 * t218) + 2.0 * t0 * t7 * t219);
+    let t221 = t3 * (t3 * t214 + 2.0 * t2 * t7 * t219);
+    let t222 = p.m6 * p.r6z * t7 * t44;
+    let t223 = t6 * t7 * t53;
+    let t224 = t5 * (2.0 * t5 * t6 * t7 * t53 - 2.0 * t4 * t7 * t8 * t9 * t63);
+    let t225 = t6 * t70;
+    let t226 = t6 * t7 * t67;
+    let t227 = p.d4 * p.m6 * p.r6z * t7;
+    let t228 = t224 + 2.0 * t225 + 2.0 * t226 - 2.0 * t227;
+    let t229 = t6 * t92 - t48 - t4 * t7 * t7 * t67;
+    let t230 = t5 * (2.0 * t5 * t6 * t7 * t67 - 2.0 * t4 * t7 * t8 * t9 * t90);
+    let t231 = p.a2 * p.m6 * p.r6z * t7;
+    let t232 = p.m6 * p.r6z * t2 * t4 * t6;
+    let t233 = p.a2 * p.m6 * p.r6z * t2 * t4 * t6;
+    let t234 = t6 * t119;
+    let t235 = t4 * t7 * t7 * t53;
+    let t236 = t1
+        * (2.0 * t3
+            * (t0 * (t2 * t228 + 2.0 * t3 * t229 + p.a2 * p.m6 * p.r6z * t4 * t6)
+                + t1
+                    * (t3 * (2.0 * t223 + 2.0 * t227 + t230 + 2.0 * t6 * t105)
+                        + 2.0 * t2 * t229 - t231))
+            + t1 * (t224 + 2.0 * t225 + 2.0 * t226 - 2.0 * t227 + 2.0 * t233)
+            + 2.0 * t0 * (t48 + t234 - t235 + p.a2 * p.m6 * p.r6z * t2 * t7));
+    let t237 = t3 * (2.0 * t231 + t3 * t228 + 2.0 * t2 * (t48 + t234 - t235));
+    let t238 = t6 * t133;
+    let t239 = p.i6yy * t8 * t9;
+    let t240 = p.i6xx * t8 * t9;
+    let t241 = 2.0 * t239 - 2.0 * t240;
+    let t242 = t7 * t7 * t241;
+    let t243 = 4.0 * t240 - 4.0 * t239 + t242;
+    let t244 = 2.0 * t240 - 2.0 * t239;
+    let t245 = t7 * t7 * t244;
+    let t246 = 2.0 * t239 - 2.0 * t240
+        + t5
+            * (t5 * t243 - 2.0 * t4 * t6 * t9 * t9 * t63 + 2.0 * t4 * t6 * t8 * t8 * t63)
+        + 2.0 * t245;
+    let t247 = t4 * t6 * t244 - t5 * t9 * t9 * t90 + t5 * t8 * t8 * t90;
+    let t248 = t5
+        * (t5 * (4.0 * t239 - 4.0 * t240 + t245) - 2.0 * t4 * t6 * t9 * t9 * t90
+            + 2.0 * t4 * t6 * t8 * t8 * t90);
+    let t249 = t4 * t6 * t241 - t5 * t9 * t9 * t63 + t5 * t8 * t8 * t63;
+    let t250 = t1
+        * (2.0 * t3
+            * (t0 * (t2 * t246 + 2.0 * t3 * t7 * t247)
+                + t1
+                    * (t3 * (2.0 * t240 - 2.0 * t239 + 2.0 * t242 + t248)
+                        + 2.0 * t2 * t7 * t247)) + t1 * t246 + 2.0 * t0 * t7 * t249);
+    let t251 = t3 * (t3 * t246 + 2.0 * t2 * t7 * t249);
+    let t252 = t1 * (t2 * t143 - t145);
+    let t253 = t0 * (t138 - t3 * t150);
+    let t254 = t4 * t136 + t5 * (2.0 * t102 - t62) - p.d3 * p.m6 * p.r6z * t5 * t7;
+    let t255 = t1 * (t2 * t254 + t3 * t7 * (t117 - t91) - p.a2 * p.m6 * p.r6z * t4 * t7);
+    let t256 = t89 - t118;
+    let t257 = t0 * (t3 * t254 + t2 * t7 * t256);
+    let t258 = p.a3 * p.m6 * p.r6z * t6;
+    let t259 = t5 * t7 * t8 * t9 * t90;
+    let t260 = t5 * (2.0 * t4 * t6 * t7 * t53 - t258 - 2.0 * t259) - t203
+        + p.d3 * p.m6 * p.r6z * t4 * t6;
+    let t261 = p.d3 * p.m6 * p.r6z * t7;
+    let t262 = t1
+        * (t2 * t260 + t3 * (t6 * t141 - t5 * t7 * t7 * t53 - t261)
+            - p.a2 * p.m6 * p.r6z * t5 * t6);
+    let t263 = t6 * t148;
+    let t264 = t5 * t7 * t7 * t67;
+    let t265 = t0 * (t3 * t260 + t2 * (t261 + t263 - t264));
+    let t266 = t5 * t6 * t9 * t9 * t90;
+    let t267 = t5 * t6 * t8 * t8 * t90;
+    let t268 = t6 * t8 * t8 * t63 - t6 * t9 * t9 * t63
+        + t5 * (t4 * t243 - 2.0 * t266 + 2.0 * t267);
+    let t269 = t1
+        * (t2 * t268
+            + t3 * t7 * (t5 * t6 * t241 - t4 * t9 * t9 * t90 + t4 * t8 * t8 * t90));
+    let t270 = t5 * t6 * t244 - t4 * t9 * t9 * t63 + t4 * t8 * t8 * t63;
+    let t271 = t7 * t270;
+    let t272 = t0 * (t3 * t268 + t2 * t7 * t270);
+    let t273 = t4 * (t0 * t2 * t60 - t1 * t3 * t60);
+    let t274 = t5 * t6 * t8 * t9 * (p.i6xx * (t10 - t11) + p.i6yy * (t11 - t10));
+    let t275 = t5 * (t7 * (t0 * t156 - t1 * t154) + t273 + 2.0 * t274);
+    let t276 = p.d3 * (t0 * t163 - t1 * t162);
+    let t277 = t0 * t164;
+    let t278 = t1 * t166;
+    let t279 = t8 * t9 * (p.i6xx * (t277 - t32) + p.i6yy * (t33 - t278));
+    let t280 = t0 * t172;
+    let t281 = p.m3 * p.r3y * (t280 - t1 * t171);
+    let t282 = t8 * t9 * (p.i6xx * (t277 + t278) + p.i6yy * t34);
+    let t283 = t4 * t160;
+    let t284 = t5
+        * (t7 * (-t0 * t3 * t5 * t7 * t53 - t1 * t2 * t5 * t7 * t53) - t5 * t158
+            + 2.0 * t4 * t6 * t8 * t9 * t159);
+    let t285 = p.d3
+        * (-p.m6 * p.r6z * t0 * t3 * t5 * t7 - p.m6 * p.r6z * t1 * t2 * t5 * t7);
+    let t286 = t0 * t2 * t5 * t7;
+    let t287 = t1 * t3 * t5 * t7;
+    let t288 = t8 * t9 * (p.i6xx * (t286 - t287) + p.i6yy * (t287 - t286));
+    let t289 = t5
+        * (t6 * t157
+            + t7
+                * (t0 * (t3 * t4 * t6 * t53 - t2 * t7 * t67)
+                    + t1 * (t2 * t4 * t6 * t53 - t3 * t7 * t53))
+            - 2.0 * t5 * t7 * t8 * t9 * t159);
+    let t290 = p.m6 * p.r6z * t3 * t7;
+    let t291 = p.d3
+        * (t0 * (p.m6 * p.r6z * t2 * t7 + p.m6 * p.r6z * t3 * t4 * t6)
+            + t1 * (t232 - t290));
+    let t292 = t1 * t189;
+    let t293 = 4.0 * t240 - 4.0 * t239;
+    let t294 = t5
+        * (t7
+            * (t0 * (t2 * t6 * t244 + t3 * t4 * t7 * t241)
+                + t1 * (t2 * t4 * t7 * t241 + t3 * t6 * t241))
+            + t4 * (t0 * t3 * t293 + t1 * t2 * t293) - 2.0 * t5 * t6 * t9 * t9 * t159
+            + 2.0 * t5 * t6 * t8 * t8 * t159);
+    let t295 = t9 * t9 * t168;
+    let t296 = t8 * t8 * t168;
+    let t297 = t7 * (t0 * t178 - t1 * t175);
+    let t298 = t1 * t2 * t180;
+    let t299 = t0 * t3 * t181;
+    let t300 = t7 * (t0 * (t176 - t3 * t174) + t1 * (t2 * t177 - t173));
+    let t301 = t0 * t3 * t180;
+    let t302 = t1 * t2 * t181;
+    let t303 = t6 * t179;
+    let t304 = t7
+        * (t0 * (t2 * t6 * t53 - t3 * t4 * t7 * t53)
+            + t1 * (t3 * t6 * t67 - t2 * t4 * t7 * t53));
+    let t305 = t7
+        * (t0 * (t3 * t249 + t2 * t7 * t241) + t1 * (t2 * t249 + t3 * t7 * t244));
+    let t306 = t0 * t187;
+    let t307 = t5 * (t306 - t1 * t186);
+    let t308 = t8 * t9 * (p.i6xx * (t194 - t292) + p.i6yy * (t26 - t27));
+    let t309 = p.d3 * p.m6 * p.r6z * (t30 - t191);
+    let t310 = t5 * (t306 + t1 * (p.a3 * p.m6 * p.r6z * t2 * t6 - t184));
+    let t311 = p.d3 * p.m6 * p.r6z * t31;
+    let t312 = t4 * t188;
+    let t313 = t0 * t3 * t5 * t6;
+    let t314 = t1 * t2 * t5 * t6;
+    let t315 = t8 * t9 * (p.i6xx * (t313 + t314) + p.i6yy * (-t313 - t314));
+    let t316 = p.d3 * p.m6 * p.r6z * (t0 * t2 * t5 * t6 - t1 * t3 * t5 * t6);
+    let t317 = t5 * (t0 * t3 * t244 + t1 * t2 * t244);
+    let t318 = t9 * t9 * t193;
+    let t319 = t8 * t8 * t193;
+    let t320 = p.i6zz * (t28 - t29);
+    let t321 = p.i6zz * t165;
+    let t322 = p.i6zz * (t1 * t2 * t5 * t7 + t0 * t3 * t5 * t7);
+    let t323 = p.i6zz * t192;
+    let t324 = 2.0 * t122 - 2.0 * t209;
+    let t325 = p.a2 * (2.0 * t290 - 2.0 * t232);
+    let t326 = p.a3 * p.m6 * p.r6z * t4 * t6;
+    let t327 = p.a2 * (t290 - t232);
+    let t328 = t6 * t200;
+    let t329 = p.a2 * p.m6 * p.r6z * t3 * t7;
+    let t330 = t5 * t201;
+    let t331 = t4 * t244;
+    let t332 = p.i6zz * t4 * t7;
+    let t333 = p.i6zz * t5 * t6;
+    let t334 = t5 * t183;
+    let t335 = t7 * t9 * t9 * t63;
+    let t336 = t7 * t8 * t8 * t63;
+    let t337 = p.i6zz * t7;
+    let t338 = 0.5 * t204 + 0.5 * t205;
+    let t339 = 0.5 * t206 + 0.5 * t207 + 0.5 * t208 - t210;
+    let t340 = t218 + 0.5 * t220 + 0.5 * t221 + t222;
+    let t341 = 0.5 * t223 - t233 + 0.5 * t236 + 0.5 * t237 + 0.5 * t238;
+    let t342 = 0.5 * t242 + 0.5 * t250 + 0.5 * t251;
+    let t343 = 0.5 * t252 + 0.5 * t253 + 0.5 * t275 + 0.5 * t276 + 0.5 * t279
+        + 0.5 * t281;
+    let t344 = 0.5 * t255 + 0.5 * t257 + 0.5 * t297 - 0.5 * t298 + 0.5 * t299;
+    let t345 = 0.5 * t262 + 0.5 * t265 + 0.5 * t307 + 0.5 * t308 + 0.5 * t309;
+    let t346 = 0.5 * t269 + 0.5 * t272 + 0.5 * t320;
+    let t347 = 0.5 * t283 + 0.5 * t284 + 0.5 * t285 + 0.5 * t288 + 0.5 * t300
+        - 0.5 * t301 + 0.5 * t302;
+    let t348 = 0.5 * t289 + 0.5 * t291
+        + t8 * t9 * (p.i6xx * t195 + p.i6yy * (t26 + t292)) + 0.5 * t310 + 0.5 * t311;
+    let t349 = 0.5 * t294 - 0.5 * t295 + 0.5 * t296 + 0.5 * t321;
+    let t350 = 0.5 * t303 + 0.5 * t304 + 0.5 * t312 + 0.5 * t315 + 0.5 * t316;
+    let t351 = 0.5 * t305 + 0.5 * t322;
+    let t352 = 0.5 * t317 - 0.5 * t318 + 0.5 * t319 + 0.5 * t323;
+    let t353 = 0.5 * t252 + 0.5 * t253 - 0.5 * t275 - 0.5 * t276 - 0.5 * t279
+        - 0.5 * t281;
+    let t354 = 0.5 * t255 + 0.5 * t257 - 0.5 * t297 + 0.5 * t298 - 0.5 * t299;
+    let t355 = 0.5 * t262 + 0.5 * t265 - 0.5 * t307 - 0.5 * t308 - 0.5 * t309;
+    let t356 = 0.5 * t269 + 0.5 * t272 - 0.5 * t320;
+    let t357 = t213 + 0.5 * t216 + 0.5 * t217 + t218;
+    let t358 = dq4 * t357;
+    let t359 = 0.5 * t230 - t227 + 0.5 * t325 - t326;
+    let t360 = t240 - t239 + 0.5 * t248;
+    let t361 = dq6 * t360;
+    let t362 = dq2 * p.a2 * t324;
+    let t363 = 0.5 * t230 - t227 - 0.5 * t233 - t326 + 0.5 * t327 + 0.5 * t329;
+    let t364 = 0.5 * t102 - 0.5 * t264 + 0.5 * t328 - 0.5 * t330;
+    let t365 = 0.5 * t271 + 0.5 * t332;
+    let t366 = dq6 * t365;
+    let t367 = 0.5 * t267 - 0.5 * t266 + 0.5 * t331 + 0.5 * t333;
+    let t368 = dq6 * t367;
+    let t369 = dq2 * t360;
+    let t370 = dq3 * t360;
+    let t371 = dq4 * t365;
+    let t372 = dq5 * t367;
+    let t373 = 0.5 * t275 - 0.5 * t252 - 0.5 * t253 + 0.5 * t276 + 0.5 * t279
+        + 0.5 * t281;
+    let t374 = 0.5 * t283 + 0.5 * t284 + 0.5 * t285 + 0.5 * t288 - 0.5 * t300
+        + 0.5 * t301 - 0.5 * t302;
+    let t375 = 0.5 * t289 + 0.5 * t291 - 0.5 * t310 - 0.5 * t311;
+    let t376 = 0.5 * t294 - 0.5 * t295 + 0.5 * t296 - 0.5 * t321;
+    let t377 = t213 + 0.5 * t216 + 0.5 * t217;
+    let t378 = dq4 * t377;
+    let t379 = 0.5 * t230 - t227 + 0.5 * t233 - t326 + 0.5 * t327 - 0.5 * t329;
+    let t380 = 0.5 * t230 - t227 - t326;
+    let t381 = 0.5 * t102 + 0.5 * t263 - 0.5 * t264 - 0.5 * t334;
+    let t382 = 0.5 * t297 - 0.5 * t255 - 0.5 * t257 - 0.5 * t298 + 0.5 * t299;
+    let t383 = 0.5 * t300 - 0.5 * t283 - 0.5 * t284 - 0.5 * t285 - 0.5 * t288
+        - 0.5 * t301 + 0.5 * t302;
+    let t384 = 0.5 * t303 + 0.5 * t304 - 0.5 * t312 - 0.5 * t315 - 0.5 * t316;
+    let t385 = 0.5 * t305 - 0.5 * t322;
+    let t386 = -t213 - 0.5 * t216 - 0.5 * t217;
+    let t387 = dq3 * t386;
+    let t388 = 0.5 * t328 - 0.5 * t102 - 0.5 * t264 + 0.5 * t330;
+    let t389 = 0.5 * t271 - 0.5 * t332;
+    let t390 = dq6 * t389;
+    let t391 = 0.5 * t263 - 0.5 * t102 - 0.5 * t264 + 0.5 * t334;
+    let t392 = dq4 * t6 * t7 * t53;
+    let t393 = 0.5 * t336 - 0.5 * t335 - 0.5 * t337;
+    let t394 = dq4 * t7 * t7 * t241;
+    let t395 = 0.5 * t307 - 0.5 * t262 - 0.5 * t265 + 0.5 * t308 + 0.5 * t309;
+    let t396 = 0.5 * t310 - 0.5 * t289 - 0.5 * t291 + 0.5 * t311;
+    let t397 = 0.5 * t312 - 0.5 * t303 - 0.5 * t304 + 0.5 * t315 + 0.5 * t316;
+    let t398 = 0.5 * t317 - 0.5 * t318 + 0.5 * t319 - 0.5 * t323;
+    let t399 = t227 - 0.5 * t230 - 0.5 * t233 + t326 - 0.5 * t327 + 0.5 * t329;
+    let t400 = 0.5 * t102 + 0.5 * t264 - 0.5 * t328 - 0.5 * t330;
+    let t401 = 0.5 * t267 - 0.5 * t266 + 0.5 * t331 - 0.5 * t333;
+    let t402 = dq6 * t401;
+    let t403 = 0.5 * t102 - 0.5 * t263 + 0.5 * t264 - 0.5 * t334;
+    let t404 = 0.5 * t336 - 0.5 * t335 + 0.5 * t337;
+    let t405 = t240 - t239;
+    let t406 = 0.5 * t320 - 0.5 * t269 - 0.5 * t272;
+    let t407 = 0.5 * t295 - 0.5 * t294 - 0.5 * t296 + 0.5 * t321;
+    let t408 = 0.5 * t322 - 0.5 * t305;
+    let t409 = 0.5 * t318 - 0.5 * t317 - 0.5 * t319 + 0.5 * t323;
+    let t410 = t239 - t240 - 0.5 * t248;
+    let t411 = dq2 * t410;
+    let t412 = dq3 * t410;
+    let t413 = 0.5 * t332 - 0.5 * t271;
+    let t414 = dq4 * t413;
+    let t415 = 0.5 * t266 - 0.5 * t267 - 0.5 * t331 + 0.5 * t333;
+    let t416 = dq5 * t415;
+    let t417 = 0.5 * t335 - 0.5 * t336 - 0.5 * t337;
+    let t418 = p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz + t1 * t125
+        + t3 * t128 + p.a2 * (2.0 * t113 + 2.0 * t130 + t131) + t7 * t133
+        + p.m3
+            * (t81 + p.a3 * (p.a3 + 2.0 * p.r3x) + p.d3 * (p.d3 - 2.0 * p.r3y)
+                + p.r3y * p.r3y) + p.a3 * p.a3 * t76 + p.d3 * p.d3 * t76
+        + p.m2 * (t114 + p.r2z * p.r2z);
+    let t419 = 1.0 / t418;
+    let t420 = (t1 * t144 + t0 * t151) * t419;
+    let t421 = (t5 * t160 + p.d3 * (t0 * t162 + t1 * t163) + t8 * t9 * t168
+        + p.m3 * p.r3y * (t0 * t171 + t1 * t172)) * t419;
+    let t422 = (t7 * t179 + t0 * t2 * t180 + t1 * t3 * t181) * t419;
+    let t423 = (t5 * t188 + t8 * t9 * t193 + p.d3 * p.m6 * p.r6z * t195) * t419;
+    let t424 = p.i6zz * t34 * t419;
+    let t425 = p.i2zz + p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182
+        + p.a2 * (2.0 * t113 + 2.0 * t130 + t131 + 2.0 * t196) + t197
+        + p.m2 * (t35 + t114) + t198 - t418 * t420 * t420;
+    let t426 = 1.0 / t425;
+    let t427 = t426
+        * (p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182 + t197 + t198
+            + p.a2 * (t130 + t196) - t418 * t420 * t421);
+    let t428 = t426 * (t7 * t200 - t418 * t420 * t422);
+    let t429 = t426 * (t135 + t4 * t201 + p.m6 * p.r6z * t7 * t202 - t418 * t420 * t423);
+    let t430 = t426 * (t45 - t418 * t420 * t424);
+    let t431 = p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182 + t197
+        + t198 - t418 * t421 * t421 - t425 * t427 * t427;
+    let t432 = 1.0 / t431;
+    let t433 = t432 * (t149 - t418 * t421 * t422 - t425 * t427 * t428);
+    let t434 = t432 * (t135 - t48 + t4 * t183 - t418 * t421 * t423 - t425 * t427 * t429);
+    let t435 = t432 * (t45 - t418 * t421 * t424 - t425 * t427 * t430);
+    let t436 = p.i4yy + p.i5zz + p.i6zz + t55 - t418 * t422 * t422 - t425 * t428 * t428
+        - t431 * t433 * t433;
+    let t437 = 1.0 / t436;
+    let t438 = t437
+        * (t203 - t418 * t422 * t423 - t425 * t428 * t429 - t431 * t433 * t434);
+    let t439 = t437
+        * (p.i6zz * t6 - t418 * t422 * t424 - t425 * t428 * t430 - t431 * t433 * t435);
+    let t440 = p.i5yy + t46 + t49 + t182 - t418 * t423 * t423 - t425 * t429 * t429
+        - t431 * t434 * t434 - t436 * t438 * t438;
+    let t441 = 1.0 / t440;
+    let t442 = t441
+        * (-t418 * t423 * t424 - t425 * t429 * t430 - t431 * t434 * t435
+            - t436 * t438 * t439);
+    let t443 = 1.0
+        / (p.i6zz - t418 * t424 * t424 - t425 * t430 * t430 - t431 * t435 * t435
+            - t436 * t439 * t439 - t440 * t442 * t442);
+    let t444 = -t420;
+    let t445 = -t421 - t427 * t444;
+    let t446 = -t427;
+    let t447 = -t422 - t428 * t444 - t433 * t445;
+    let t448 = -t428 - t433 * t446;
+    let t449 = -t433;
+    let t450 = -t423 - t429 * t444 - t434 * t445 - t438 * t447;
+    let t451 = -t429 - t434 * t446 - t438 * t448;
+    let t452 = -t434 - t438 * t449;
+    let t453 = -t438;
+    let t454 = -t424 - t430 * t444 - t435 * t445 - t439 * t447 - t442 * t450;
+    let t455 = -t430 - t435 * t446 - t439 * t448 - t442 * t451;
+    let t456 = -t435 - t439 * t449 - t442 * t452;
+    let t457 = -t439 - t442 * t453;
+    let t458 = -t442;
+    let t459 = t426 * t444 + t432 * t445 * t446 + t437 * t447 * t448 + t441 * t450 * t451
+        + t443 * t454 * t455;
+    let t460 = t432 * t445 + t437 * t447 * t449 + t441 * t450 * t452
+        + t443 * t454 * t456;
+    let t461 = t437 * t447 + t441 * t450 * t453 + t443 * t454 * t457;
+    let t462 = t441 * t450 + t443 * t454 * t458;
+    let t463 = t443 * t454;
+    let t464 = t432 * t446 + t437 * t448 * t449 + t441 * t451 * t452
+        + t443 * t455 * t456;
+    let t465 = t437 * t448 + t441 * t451 * t453 + t443 * t455 * t457;
+    let t466 = t441 * t451 + t443 * t455 * t458;
+    let t467 = t443 * t455;
+    let t468 = t437 * t449 + t441 * t452 * t453 + t443 * t456 * t457;
+    let t469 = t441 * t452 + t443 * t456 * t458;
+    let t470 = t443 * t456;
+    let t471 = t441 * t453 + t443 * t457 * t458;
+    let t472 = t443 * t457;
+    let t473 = t443 * t458;
+    let t474 = dq2 * t338 + dq3 * t339 + dq4 * t340 + dq5 * t341 + dq6 * t342;
+    let t475 = dq1 * (-0.5 * t204 - 0.5 * t205) + dq3 * t353 + dq4 * t354 + dq5 * t355
+        + dq6 * t356 - t420 * t474;
+    let t476 = dq1 * (t210 - 0.5 * t206 - 0.5 * t207 - 0.5 * t208) + dq2 * t373
+        + dq4 * t374 + dq5 * t375 + dq6 * t376 - t421 * t474 - t427 * t475;
+    let t477 = dq1 * (-t218 - 0.5 * t220 - 0.5 * t221 - t222) + dq2 * t382 + dq3 * t383
+        + dq5 * t384 + dq6 * t385 - t422 * t474 - t428 * t475 - t433 * t476;
+    let t478 = dq1 * (t233 - 0.5 * t223 - 0.5 * t236 - 0.5 * t237 - 0.5 * t238)
+        + dq2 * t395 + dq3 * t396 + dq4 * t397 + dq6 * t398 - t423 * t474 - t429 * t475
+        - t434 * t476 - t438 * t477;
+    let t479 = t443
+        * (dq1 * (-0.5 * t242 - 0.5 * t250 - 0.5 * t251) + dq2 * t406 + dq3 * t407
+            + dq4 * t408 + dq5 * t409 - t424 * t474 - t430 * t475 - t435 * t476
+            - t439 * t477 - t442 * t478);
+    let t480 = t441 * t478 - t442 * t479;
+    let t481 = t437 * t477 - t438 * t480 - t439 * t479;
+    let t482 = t432 * t476 - t433 * t481 - t434 * t480 - t435 * t479;
+    let t483 = t426 * t475 - t427 * t482 - t428 * t481 - t429 * t480 - t430 * t479;
+    let t484 = dq1 * t338 + dq2 * (t0 * t144 - t1 * t151) + dq3 * t343 + dq4 * t344
+        + dq5 * t345 + dq6 * t346;
+    let t485 = 0.5 * dq3 * p.a2 * t324 + t358 + dq5 * t359 + t361 - t420 * t484;
+    let t486 = t361 - 0.5 * t362 + dq1 * t373 + t378 + dq5 * t379 - t421 * t484
+        - t427 * t485;
+    let t487 = dq1 * t382 + dq2 * (-t213 - 0.5 * t216 - 0.5 * t217 - t218) + t387
+        + dq5 * t388 + t390 - t422 * t484 - t428 * t485 - t433 * t486;
+    let t488 = dq1 * t395 + dq2 * (t227 - 0.5 * t230 - 0.5 * t325 + t326) + dq3 * t399
+        + dq4 * t400 + t402 - t423 * t484 - t429 * t485 - t434 * t486 - t438 * t487;
+    let t489 = t443
+        * (dq1 * t406 + t411 + t412 + t414 + t416 - t424 * t484 - t430 * t485
+            - t435 * t486 - t439 * t487 - t442 * t488);
+    let t490 = t441 * t488 - t442 * t489;
+    let t491 = t437 * t487 - t438 * t490 - t439 * t489;
+    let t492 = t432 * t486 - t433 * t491 - t434 * t490 - t435 * t489;
+    let t493 = t426 * t485 - t427 * t492 - t428 * t491 - t429 * t490 - t430 * t489;
+    let t494 = dq1 * t339 + dq2 * t343
         + dq3
-            * (t513 - t512 - t520 - t521 + t522 + t530 + t531 + t532 + t611
-                + p.m4 * (t209 * t423 + p.a3 * t425 + t210 * t426)
-                + p.m5 * (t241 * t431 + p.d4 * t9 * t434 + t242 * t435)
-                + p.m6 * (t276 * t439 + t277 * t442 + t242 * t443)) + dq4 * t802
-        + dq5 * t803 + dq6 * t804;
-    let t806 = 0.5 * t636 + 0.5 * t637 - 0.5 * t638 + 0.5 * t639 + 0.5 * t640
-        + 0.5 * t641 + 0.5 * t642 - 0.5 * t643 - 0.5 * t644 - 0.5 * t645 + 0.5 * t646
-        - 0.5 * t657 + 0.5 * t658 - 0.5 * t659 - 0.5 * t660;
-    let t807 = 0.5 * t647 - 0.5 * t648 + 0.5 * t649 - 0.5 * t650 - 0.5 * t651
-        + 0.5 * t670 + 0.5 * t671;
-    let t808 = dq1 * t793 + dq2 * t798 + dq3 * t802
-        + dq4
-            * (p.i5xx * t11 * t457 + p.i5zz * t10 * t452
-                + p.m6 * (-p.r6z * t11 * t13 * t469 - p.r6z * t11 * t12 * t473)
-                + p.i6xx * t11 * t12 * t470 - p.i6yy * t11 * t13 * t466
-                + p.i6zz * t10 * t452) + dq5 * t806 + dq6 * t807;
-    let t809 = 0.5 * t661 - 0.5 * t662 - 0.5 * t663 + 0.5 * t664 - 0.5 * t665
-        - 0.5 * t672 - 0.5 * t673 - 0.5 * t674 + 0.5 * t675;
-    let t810 = dq1 * t794 + dq2 * t799 + dq3 * t803 + dq4 * t806
+            * (t5
+                * (t273 + 2.0 * t274
+                    + t7 * (t0 * (t155 - t3 * t88) + t1 * (t2 * t116 - t153)))
+                + p.d3 * (t0 * (t112 - t196) + t1 * (t2 * t94 - t161)) + t282
+                + p.m3 * p.r3y * (t280 + t1 * (-t169 - t170))) + dq4 * t347 + dq5 * t348
+        + dq6 * t349;
+    let t495 = t358 + t361 + dq1 * t353 + 0.5 * t362 + dq3 * p.a2 * (t122 - t209)
+        + dq5 * t363 - t420 * t494;
+    let t496 = t361 + t378 + dq5 * t380 - t421 * t494 - t427 * t495;
+    let t497 = t387 + t390 + dq1 * t383 + dq2 * t386 + dq5 * t391 - t422 * t494
+        - t428 * t495 - t433 * t496;
+    let t498 = t402 + dq1 * t396 + dq2 * t399 + dq3 * (t227 - 0.5 * t230 + t326)
+        + dq4 * t403 - t423 * t494 - t429 * t495 - t434 * t496 - t438 * t497;
+    let t499 = t443
+        * (t411 + t412 + t414 + t416 + dq1 * t407 - t424 * t494 - t430 * t495
+            - t435 * t496 - t439 * t497 - t442 * t498);
+    let t500 = t441 * t498 - t442 * t499;
+    let t501 = t437 * t497 - t438 * t500 - t439 * t499;
+    let t502 = t432 * t496 - t433 * t501 - t434 * t500 - t435 * t499;
+    let t503 = t426 * t495 - t427 * t502 - t428 * t501 - t429 * t500 - t430 * t499;
+    let t504 = dq1 * t340 + dq2 * t344 + dq3 * t347
+        + dq4 * t7
+            * (t0 * (t3 * t219 + p.m6 * p.r6z * t2 * t44 + p.a2 * p.m6 * p.r6z * t5)
+                + t1 * (t2 * t219 + p.m6 * p.r6z * t3 * (-t42 - t43))) + dq5 * t350
+        + dq6 * t351;
+    let t505 = dq1 * t354 + dq2 * t357 + dq3 * t357 + dq4 * t7 * (t4 * t199 - t118)
+        + dq5 * t364 + t366 - t420 * t504;
+    let t506 = t366 + dq1 * t374 + dq2 * t377 + dq3 * t377 + dq4 * t7 * t256 + dq5 * t381
+        - t421 * t504 - t427 * t505;
+    let t507 = dq5 * t6 * t7 * t53 + 0.5 * dq6 * t7 * t7 * t241 - t422 * t504
+        - t428 * t505 - t433 * t506;
+    let t508 = dq1 * t397 - t392 + dq2 * t400 + dq3 * t403 + dq6 * t404 - t423 * t504
+        - t429 * t505 - t434 * t506 - t438 * t507;
+    let t509 = t443
+        * (dq1 * t408 - 0.5 * t394 + dq2 * t413 + dq3 * t413 + dq5 * t417 - t424 * t504
+            - t430 * t505 - t435 * t506 - t439 * t507 - t442 * t508);
+    let t510 = t441 * t508 - t442 * t509;
+    let t511 = t437 * t507 - t438 * t510 - t439 * t509;
+    let t512 = t432 * t506 - t433 * t511 - t434 * t510 - t435 * t509;
+    let t513 = t426 * t505 - t427 * t512 - t428 * t511 - t429 * t510 - t430 * t509;
+    let t514 = dq1 * t341 + dq2 * t345 + dq3 * t348 + dq4 * t350
         + dq5
-            * (p.m6 * (p.r6z * t13 * t495 - p.r6z * t12 * t491) - p.i6xx * t13 * t492
-                - p.i6yy * t12 * t488) + dq6 * t809;
-    let t811 = dq1 * t795 + dq2 * t800 + dq3 * t804 + dq4 * t807 + dq5 * t809;
-    let t812 = 0.5 * t533 + 0.5 * t534 + 0.5 * t541 + 0.5 * t547 - 0.5 * t611
-        - 0.5 * t612 - 0.5 * t613 - 0.5 * t614;
-    let t813 = 0.5 * t549 - 0.5 * t550 - 0.5 * t551 - 0.5 * t552 + 0.5 * t553
-        + 0.5 * t560 - 0.5 * t561 - 0.5 * t562 + 0.5 * t563 - 0.5 * t564 + 0.5 * t565
-        + 0.5 * t566 + 0.5 * t574 + 0.5 * t575 + 0.5 * t576 + 0.5 * t577 + 0.5 * t578
-        + 0.5 * t579 + 0.5 * t580 - 0.5 * t628 - 0.5 * t629 - 0.5 * t630 - 0.5 * t631
-        - 0.5 * t632 + 0.5 * t633 - 0.5 * t634;
-    let t814 = 0.5 * t585 + 0.5 * t586 - 0.5 * t587 + 0.5 * t588 + 0.5 * t589
-        + 0.5 * t595 + 0.5 * t596 + 0.5 * t597 - 0.5 * t598 + 0.5 * t599 + 0.5 * t600
-        + 0.5 * t601 + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655;
-    let t815 = 0.5 * t606 + 0.5 * t607 + 0.5 * t608 + 0.5 * t609 + 0.5 * t610
-        + 0.5 * t666 - 0.5 * t667 + 0.5 * t668 + 0.5 * t669;
-    let t816 = dq1
-        * (t317 - t315 - t316 - 0.5 * t329 - t330 - t331 - 0.5 * t363 - t364 - t365
-            - t366 - 0.5 * t390 - t391 - t392 - t393 - 0.5 * t413 - t414 - t415 - t416
-            + p.m4 * (t204 * t297 + t190 * t300 + t208 * t301)
-            + p.m5 * (t235 * t304 + t236 * t307 + t238 * t308)
-            + p.m6 * (t268 * t310 + t269 * t313 + t270 * t314)) + dq3 * t812 + dq4 * t813
-        + dq5 * t814 + dq6 * t815;
-    let t817 = 0.5 * t676 + 0.5 * t677 + 0.5 * t678 + 0.5 * t679;
-    let t818 = 0.5 * t680 + t681 - t682 + 0.5 * t683 + t684 - t685 + t686 + 0.5 * t687
-        + t688 + t689 + t690;
-    let t819 = 0.5 * t691 - t692 + t693 + 0.5 * t694 + t695 - t696 + t697;
-    let t820 = 0.5 * t698 + t699 + t700;
-    let t821 = dq2
-        * (0.5 * p.m5
-            * (2.0 * t236 * t519 - 2.0 * t8 * t235 * t516 + 2.0 * t8 * t238 * t518)
-            + 0.5 * p.m6 * (2.0 * t268 * t525 + 2.0 * t269 * t528 + 2.0 * t270 * t529))
-        + dq3 * t817 + dq4 * t818 + dq5 * t819 + dq6 * t820;
-    let t822 = t681 - t682 + t684 - t685 + t686 + t688 + t689 + t690 + 0.5 * t701
-        + 0.5 * t702 + 0.5 * t703 + 0.5 * t707;
-    let t823 = t693 - t692 + t695 - t696 + t697 + 0.5 * t704 + 0.5 * t705 + 0.5 * t727;
-    let t824 = t699 + t700 + 0.5 * t706;
-    let t825 = dq6 * t824;
-    let t826 = dq1 * t812 + dq2 * t817
-        + dq3
-            * (p.m3 * (-p.a2 * p.r3z * t6 - p.a2 * t7 * t193)
-                + p.m4
-                    * (p.a2 * t6 * t8 * t209 - p.a2 * p.a3 * t7 + p.a2 * t6 * t9 * t210)
-                + p.m5 * (t241 * t537 + p.d4 * t9 * t539 + t242 * t540)
-                + p.m6 * (t276 * t543 + t277 * t545 + t242 * t546)) + dq4 * t822
-        + dq5 * t823 + t825;
-    let t827 = 0.5 * t711 - 0.5 * t712 - 0.5 * t713 + 0.5 * t714 + 0.5 * t715
-        + 0.5 * t716 + 0.5 * t717 - 0.5 * t718 + 0.5 * t719 - 0.5 * t720 + 0.5 * t721
-        - 0.5 * t728 + 0.5 * t729 - 0.5 * t730 - 0.5 * t731;
-    let t828 = 0.5 * t722 - 0.5 * t723 + 0.5 * t724 - 0.5 * t725 - 0.5 * t726
-        + 0.5 * t739;
-    let t829 = dq1 * t813 + dq2 * t818 + dq3 * t822
-        + dq4
-            * (t709 - t708
-                + p.m6 * (-p.r6z * t11 * t13 * t569 - p.r6z * t11 * t12 * t572)
-                + p.i6xx * t11 * t12 * t570 - p.i6yy * t11 * t13 * t567 + t710)
-        + dq5 * t827 + dq6 * t828;
-    let t830 = 0.5 * t734 - 0.5 * t735 - 0.5 * t736 + 0.5 * t737 - 0.5 * t738
-        + 0.5 * t740;
-    let t831 = dq1 * t814 + dq2 * t819 + dq3 * t823 + dq4 * t827
-        + dq5 * (p.m6 * (p.r6z * t13 * t593 - p.r6z * t12 * t591) - t732 + t733)
-        + dq6 * t830;
-    let t832 = dq1 * t815 + dq2 * t820 + dq3 * t824 + dq4 * t828 + dq5 * t830;
-    let t833 = 0.5 * t611 - 0.5 * t533 - 0.5 * t534 - 0.5 * t541 - 0.5 * t547
-        + 0.5 * t612 + 0.5 * t613 + 0.5 * t614;
-    let t834 = 0.5 * t553 - 0.5 * t550 - 0.5 * t551 - 0.5 * t552 - 0.5 * t561
-        - 0.5 * t562 + 0.5 * t563 - 0.5 * t564 + 0.5 * t565 + 0.5 * t566 + 0.5 * t575
-        + 0.5 * t576 + 0.5 * t577 + 0.5 * t578 + 0.5 * t579 + 0.5 * t580 + 0.5 * t616
-        + 0.5 * t617 + 0.5 * t620 - 0.5 * t628 - 0.5 * t629 - 0.5 * t630 - 0.5 * t632
-        + 0.5 * t633 - 0.5 * t634 - 0.5 * t635;
-    let t835 = 0.5 * t586 - 0.5 * t587 + 0.5 * t588 + 0.5 * t589 + 0.5 * t596
-        + 0.5 * t597 - 0.5 * t598 + 0.5 * t599 + 0.5 * t600 + 0.5 * t601 + 0.5 * t622
-        + 0.5 * t625 + 0.5 * t652 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656;
-    let t836 = 0.5 * t607 + 0.5 * t608 + 0.5 * t609 + 0.5 * t610 + 0.5 * t627
-        + 0.5 * t666 - 0.5 * t667 + 0.5 * t668 + 0.5 * t669;
-    let t837 = dq1
-        * (p.m4 * (t209 * t297 + p.a3 * t300 + t210 * t301) - t330 - t331 - t364 - t365
-            - t366 - t391 - t392 - t393 - t414 - t415 - t416 - 0.5 * t417 - 0.5 * t427
-            - 0.5 * t436 - 0.5 * t444
-            + p.m5 * (t241 * t304 + p.d4 * t9 * t307 + t242 * t308)
-            + p.m6 * (t276 * t310 + t277 * t313 + t242 * t314)) + dq2 * t833 + dq4 * t834
-        + dq5 * t835 + dq6 * t836;
-    let t838 = t681 - t682 + t684 - t685 + t686 + t688 + t689 + t690 + 0.5 * t701
-        + 0.5 * t702 + 0.5 * t703 - 0.5 * t707;
-    let t839 = t693 - t692 + t695 - t696 + t697 + 0.5 * t704 + 0.5 * t705 - 0.5 * t727;
-    let t840 = t825 + dq1 * t833
-        + dq2
-            * (p.m5 * (p.d4 * t9 * t519 - t8 * t241 * t516 + t8 * t242 * t518)
-                - 0.5 * t676 - 0.5 * t677 - 0.5 * t678 - 0.5 * t679
-                + p.m6 * (t276 * t525 + t277 * t528 + t242 * t529)) + dq4 * t838
-        + dq5 * t839;
-    let t841 = t681 - t682 + t684 - t685 + t686 + t688 + t689 + t690 + 0.5 * t741
-        + 0.5 * t743 + 0.5 * t744;
-    let t842 = t693 - t692 + t695 - t696 + t697 + 0.5 * t746 + 0.5 * t747;
-    let t843 = t699 + t700 + 0.5 * t748;
-    let t844 = dq4 * t841 + dq5 * t842 + dq6 * t843;
-    let t845 = 0.5 * t711 - 0.5 * t712 - 0.5 * t713 + 0.5 * t714 + 0.5 * t719
-        - 0.5 * t720 + 0.5 * t721 - 0.5 * t728 - p.d4 * p.m6 * p.r6z * t9 * t10
-        + 0.5 * t750 - 0.5 * t751 + 0.5 * t753 - 0.5 * t754 - 0.5 * t755 + 0.5 * t756
-        - 0.5 * t758 - 0.5 * t765 - 0.5 * t766 - 0.5 * t767 + 0.5 * t768;
-    let t846 = 0.5 * t739 + 0.5 * t759 - 0.5 * t760 + t761 - 0.5 * t762 + 0.5 * t763
-        - t764;
-    let t847 = dq1 * t834 + dq2 * t838 + dq3 * t841
-        + dq4
-            * (t709 - t708 + t710 + t732 - t733 - t749
-                - p.m6 * p.r6z * p.r6z * t8 * t10 * t11 - p.i6xx * t8 * t10 * t11
-                + p.i6xx * t8 * t10 * t11 * t13 * t13
-                - p.i6yy * t8 * t10 * t11 * t13 * t13) + dq5 * t845 + dq6 * t846;
-    let t848 = 0.5 * t740 + t769 - 0.5 * t770 + 0.5 * t771 - t772 + 0.5 * t773
-        - 0.5 * t774;
-    let t849 = dq1 * t835 + dq2 * t839 + dq3 * t842 + dq4 * t845
-        + dq5 * (t733 - t732 - t749 - p.a3 * p.m6 * p.r6z * t10) + dq6 * t848;
-    let t850 = dq1 * t836 + dq2 * t824 + dq3 * t843 + dq4 * t846 + dq5 * t848;
-    let t851 = 0.5 * t550 - 0.5 * t549 + 0.5 * t551 + 0.5 * t552 - 0.5 * t553
-        - 0.5 * t560 + 0.5 * t561 + 0.5 * t562 - 0.5 * t563 + 0.5 * t564 - 0.5 * t565
-        - 0.5 * t566 - 0.5 * t574 - 0.5 * t575 - 0.5 * t576 - 0.5 * t577 - 0.5 * t578
-        - 0.5 * t579 - 0.5 * t580 + 0.5 * t628 + 0.5 * t629 + 0.5 * t630 + 0.5 * t631
-        + 0.5 * t632 - 0.5 * t633 + 0.5 * t634;
-    let t852 = 0.5 * t550 + 0.5 * t551 + 0.5 * t552 - 0.5 * t553 + 0.5 * t561
-        + 0.5 * t562 - 0.5 * t563 + 0.5 * t564 - 0.5 * t565 - 0.5 * t566 - 0.5 * t575
-        - 0.5 * t576 - 0.5 * t577 - 0.5 * t578 - 0.5 * t579 - 0.5 * t580 - 0.5 * t616
-        - 0.5 * t617 - 0.5 * t620 + 0.5 * t628 + 0.5 * t629 + 0.5 * t630 + 0.5 * t632
-        - 0.5 * t633 + 0.5 * t634 + 0.5 * t635;
-    let t853 = 0.5 * t636 + 0.5 * t637 - 0.5 * t638 + 0.5 * t639 + 0.5 * t640
-        + 0.5 * t641 + 0.5 * t642 - 0.5 * t643 - 0.5 * t644 - 0.5 * t645 + 0.5 * t646
-        + 0.5 * t657 - 0.5 * t658 + 0.5 * t659 + 0.5 * t660;
-    let t854 = 0.5 * t647 - 0.5 * t648 + 0.5 * t649 - 0.5 * t650 - 0.5 * t651
-        - 0.5 * t670 - 0.5 * t671;
-    let t855 = dq1
-        * (p.m6 * (-p.r6z * t11 * t13 * t310 - p.r6z * t11 * t12 * t313) - 0.5 * t448
-            - t449 - t450 - 0.5 * t462 - t463 - t464 - t465 - 0.5 * t475 - t476 - t477
-            - t478) + dq2 * t851 + dq3 * t852 + dq5 * t853 + dq6 * t854;
-    let t856 = t682 - t681 - t684 + t685 - t686 - t688 - t689 - t690 - 0.5 * t701
-        - 0.5 * t702 - 0.5 * t703 + 0.5 * t707;
-    let t857 = 0.5 * t711 - 0.5 * t712 - 0.5 * t713 + 0.5 * t714 + 0.5 * t715
-        + 0.5 * t716 + 0.5 * t717 - 0.5 * t718 + 0.5 * t719 - 0.5 * t720 + 0.5 * t721
-        + 0.5 * t728 - 0.5 * t729 + 0.5 * t730 + 0.5 * t731;
-    let t858 = 0.5 * t722 - 0.5 * t723 + 0.5 * t724 - 0.5 * t725 - 0.5 * t726
-        - 0.5 * t739;
-    let t859 = dq1 * t851
-        + dq2
-            * (t682 - 0.5 * t680 - t681 - 0.5 * t683 - t684 + t685 - t686 - 0.5 * t687
-                - t688 - t689 - t690
-                + p.m6 * (-p.r6z * t11 * t13 * t525 - p.r6z * t11 * t12 * t528))
-        + dq3 * t856 + dq5 * t857 + dq6 * t858;
-    let t860 = 0.5 * t711 - 0.5 * t712 - 0.5 * t713 + 0.5 * t714 + 0.5 * t719
-        - 0.5 * t720 + 0.5 * t721 + 0.5 * t728 + 0.5 * t750 - 0.5 * t751 - t752
-        + 0.5 * t753 - 0.5 * t754 - 0.5 * t755 + 0.5 * t756 + t757 - 0.5 * t758
-        + 0.5 * t765 + 0.5 * t766 + 0.5 * t767 - 0.5 * t768;
-    let t861 = 0.5 * t759 - 0.5 * t739 - 0.5 * t760 + t761 - 0.5 * t762 + 0.5 * t763
-        - t764;
-    let t862 = dq1 * t852 + dq2 * t856
-        + dq3
-            * (t682 - t681 - t684 + t685 - t686 - t688 - t689 - t690 - 0.5 * t741
-                - 0.5 * t743 - 0.5 * t744) + dq5 * t860 + dq6 * t861;
-    let t863 = t775 + t776 + t777 - t778 + t779 - t780 - t781;
-    let t864 = t782 - t783;
-    let t865 = dq5 * t863 + dq6 * t864;
-    let t866 = 0.5 * t784 - 0.5 * t785 - 0.5 * t786 + 0.5 * t787 - 0.5 * t788;
-    let t867 = dq1 * t853 + dq2 * t857 + dq3 * t860 + dq4 * t863
-        + dq5 * (p.i6yy * t10 * t12 * t13 - p.i6xx * t10 * t12 * t13) + dq6 * t866;
-    let t868 = dq1 * t854 + dq2 * t858 + dq3 * t861 + dq4 * t864 + dq5 * t866;
-    let t869 = 0.5 * t587 - 0.5 * t585 - 0.5 * t586 - 0.5 * t588 - 0.5 * t589
-        - 0.5 * t595 - 0.5 * t596 - 0.5 * t597 + 0.5 * t598 - 0.5 * t599 - 0.5 * t600
-        - 0.5 * t601 - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655;
-    let t870 = 0.5 * t587 - 0.5 * t586 - 0.5 * t588 - 0.5 * t589 - 0.5 * t596
-        - 0.5 * t597 + 0.5 * t598 - 0.5 * t599 - 0.5 * t600 - 0.5 * t601 - 0.5 * t622
-        - 0.5 * t625 - 0.5 * t652 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656;
-    let t871 = 0.5 * t638 - 0.5 * t636 - 0.5 * t637 - 0.5 * t639 - 0.5 * t640
-        - 0.5 * t641 - 0.5 * t642 + 0.5 * t643 + 0.5 * t644 + 0.5 * t645 - 0.5 * t646
-        - 0.5 * t657 + 0.5 * t658 - 0.5 * t659 - 0.5 * t660;
-    let t872 = 0.5 * t661 - 0.5 * t662 - 0.5 * t663 + 0.5 * t664 - 0.5 * t665
-        + 0.5 * t672 + 0.5 * t673 + 0.5 * t674 - 0.5 * t675;
-    let t873 = dq1
-        * (p.m6 * (p.r6z * t13 * t313 - p.r6z * t12 * t310) - 0.5 * t485 - t486 - t487
-            - 0.5 * t497 - t498 - t499 - t500) + dq2 * t869 + dq3 * t870 + dq4 * t871
-        + dq6 * t872;
-    let t874 = t692 - t693 - t695 + t696 - t697 - 0.5 * t704 - 0.5 * t705 + 0.5 * t727;
-    let t875 = 0.5 * t712 - 0.5 * t711 + 0.5 * t713 - 0.5 * t714 - 0.5 * t715
-        - 0.5 * t716 - 0.5 * t717 + 0.5 * t718 - 0.5 * t719 + 0.5 * t720 - 0.5 * t721
-        - 0.5 * t728 + 0.5 * t729 - 0.5 * t730 - 0.5 * t731;
-    let t876 = 0.5 * t734 - 0.5 * t735 - 0.5 * t736 + 0.5 * t737 - 0.5 * t738
-        - 0.5 * t740;
-    let t877 = dq1 * t869
-        + dq2
-            * (t692 - 0.5 * t691 - t693 - 0.5 * t694 - t695 + t696 - t697
-                + p.m6 * (p.r6z * t13 * t528 - p.r6z * t12 * t525)) + dq3 * t874
-        + dq4 * t875 + dq6 * t876;
-    let t878 = 0.5 * t712 - 0.5 * t711 + 0.5 * t713 - 0.5 * t714 - 0.5 * t719
-        + 0.5 * t720 - 0.5 * t721 - 0.5 * t728 - 0.5 * t750 + 0.5 * t751 + t752
-        - 0.5 * t753 + 0.5 * t754 + 0.5 * t755 - 0.5 * t756 - t757 + 0.5 * t758
-        - 0.5 * t765 - 0.5 * t766 - 0.5 * t767 + 0.5 * t768;
-    let t879 = t769 - 0.5 * t740 - 0.5 * t770 + 0.5 * t771 - t772 + 0.5 * t773
-        - 0.5 * t774;
-    let t880 = dq1 * t870 + dq2 * t874
-        + dq3 * (t692 - t693 - t695 + t696 - t697 - 0.5 * t746 - 0.5 * t747) + dq4 * t878
-        + dq6 * t879;
-    let t881 = 0.5 * t784 - 0.5 * t785 - 0.5 * t786 + 0.5 * t787 + 0.5 * t788;
-    let t882 = dq1 * t871 + dq2 * t875 + dq3 * t878
-        + dq4 * (t778 - t775 - t776 - t777 - t779 + t780 + t781) + dq6 * t881;
-    let t883 = t789 - t790;
-    let t884 = dq1 * t872 + dq2 * t876 + dq3 * t879 + dq4 * t881 + dq5 * t883;
-    let t885 = 0.5 * t667 - 0.5 * t606 - 0.5 * t607 - 0.5 * t608 - 0.5 * t609
-        - 0.5 * t610 - 0.5 * t666 - 0.5 * t668 - 0.5 * t669;
-    let t886 = 0.5 * t667 - 0.5 * t607 - 0.5 * t608 - 0.5 * t609 - 0.5 * t610
-        - 0.5 * t627 - 0.5 * t666 - 0.5 * t668 - 0.5 * t669;
-    let t887 = 0.5 * t648 - 0.5 * t647 - 0.5 * t649 + 0.5 * t650 + 0.5 * t651
-        + 0.5 * t670 + 0.5 * t671;
-    let t888 = 0.5 * t662 - 0.5 * t661 + 0.5 * t663 - 0.5 * t664 + 0.5 * t665
-        - 0.5 * t672 - 0.5 * t673 - 0.5 * t674 + 0.5 * t675;
-    let t889 = dq1 * (-0.5 * t507 - t508 - t509) + dq2 * t885 + dq3 * t886 + dq4 * t887
-        + dq5 * t888;
-    let t890 = -t699 - t700 - 0.5 * t706;
-    let t891 = 0.5 * t723 - 0.5 * t722 - 0.5 * t724 + 0.5 * t725 + 0.5 * t726
-        + 0.5 * t739;
-    let t892 = 0.5 * t735 - 0.5 * t734 + 0.5 * t736 - 0.5 * t737 + 0.5 * t738
-        + 0.5 * t740;
-    let t893 = dq1 * t885 + dq2 * (-0.5 * t698 - t699 - t700) + dq3 * t890 + dq4 * t891
-        + dq5 * t892;
-    let t894 = 0.5 * t739 - 0.5 * t759 + 0.5 * t760 - t761 + 0.5 * t762 - 0.5 * t763
-        + t764;
-    let t895 = 0.5 * t740 - t769 + 0.5 * t770 - 0.5 * t771 + t772 - 0.5 * t773
-        + 0.5 * t774;
-    let t896 = dq1 * t886 + dq2 * t890 + dq3 * (-t699 - t700 - 0.5 * t748) + dq4 * t894
-        + dq5 * t895;
-    let t897 = 0.5 * t785 - 0.5 * t784 + 0.5 * t786 - 0.5 * t787 - 0.5 * t788;
-    let t898 = dq1 * t887 + dq2 * t891 + dq3 * t894 + dq4 * (t783 - t782) + dq5 * t897;
-    let t899 = dq1 * t888 + dq2 * t892 + dq3 * t895 + dq4 * t897 + dq5 * (t790 - t789);
-    let t900 = p.i1yy
-        + p.m2 * (p.r2z * p.r2z * t2 * t2 + p.r2z * p.r2z * t3 * t3 + t175 * t175)
-        + p.i2xx * t3 * t3 + p.i2yy * t2 * t2
-        + p.m3 * (t186 * t186 + t187 * t187 + t188 * t188) + p.i3xx * t22 * t22
-        + p.i3zz * t16 * t16 + p.m4 * (t197 * t197 + t198 * t198 + t201 * t201)
-        + p.i4xx * t53 * t53 + p.i4yy * t16 * t16 + p.i4zz * t56 * t56
-        + p.m5 * (t224 * t224 + t225 * t225 + t226 * t226) + p.i5xx * t91 * t91
-        + p.i5yy * t92 * t92 + p.i5zz * t97 * t97
-        + p.m6 * (t260 * t260 + t261 * t261 + t262 * t262) + p.i6xx * t138 * t138
-        + p.i6yy * t145 * t145 + p.i6zz * t97 * t97;
-    let t901 = 1.0 / t900;
-    let t902 = p.i2zz + p.i3yy + p.m2 * (p.r2y * p.r2y + t174 * t174)
-        + p.m3 * (t192 * t192 + t191 * t191)
-        + p.m4 * (t204 * t204 + t190 * t190 + t208 * t208) + t213 + t214
-        + p.m5 * (t235 * t235 + t236 * t236 + t238 * t238) + t247 + t248 + t249
-        + p.m6 * (t268 * t268 + t269 * t269 + t270 * t270) + t282 + t283 + t284
-        - t286 * t286 * t900 * t901 * t901;
-    let t903 = 1.0 / t902;
-    let t904 = p.i3yy + p.m3 * (t191 * t193 - p.r3z * t192) + t213 + t214
-        + p.m4 * (t204 * t209 + p.a3 * t190 + t208 * t210) + t247 + t248 + t249
-        + p.m5 * (t235 * t241 + p.d4 * t9 * t236 + t238 * t242) + t282 + t283 + t284
-        + p.m6 * (t268 * t276 + t269 * t277 + t242 * t270)
-        - t286 * t287 * t900 * t901 * t901;
-    let t905 = t251 - t250
-        + p.m6 * (-p.r6z * t11 * t13 * t268 - p.r6z * t11 * t12 * t269)
-        + p.i6xx * t11 * t12 * t122 - p.i6yy * t11 * t13 * t123 + t285
-        - t286 * t288 * t900 * t901 * t901;
-    let t906 = t243 + p.m6 * (p.r6z * t13 * t269 - p.r6z * t12 * t268)
-        - p.i6xx * t13 * t122 - p.i6yy * t12 * t123 - t286 * t289 * t900 * t901 * t901;
-    let t907 = t278 - t286 * t290 * t900 * t901 * t901;
-    let t908 = p.i3yy + p.m3 * (p.r3z * p.r3z + t193 * t193) + t213 + t214
-        + p.m4 * (t209 * t209 + p.a3 * p.a3 + t210 * t210) + t247 + t248 + t249
-        + p.m5 * (t241 * t241 + p.d4 * p.d4 * t9 * t9 + t252) + t282 + t283 + t284
-        + p.m6 * (t252 + t276 * t276 + t277 * t277) - t287 * t287 * t900 * t901 * t901
-        - t902 * t903 * t903 * t904 * t904;
-    let t909 = 1.0 / t908;
-    let t910 = t251 - t250 + t285 - p.d4 * p.m6 * p.r6z * t9 * t11
-        - p.m6 * p.r6z * p.r6z * t9 * t10 * t11 - p.i6xx * t8 * t11 * t12 * t13
-        - p.i6xx * t9 * t10 * t11 + p.i6xx * t9 * t10 * t11 * t13 * t13
-        + p.i6yy * t8 * t11 * t12 * t13 - p.i6yy * t9 * t10 * t11 * t13 * t13
-        - t287 * t288 * t900 * t901 * t901 - t902 * t903 * t903 * t904 * t905;
-    let t911 = t243 - p.a3 * p.m6 * p.r6z * t11 + p.d4 * p.m6 * p.r6z * t8 * t10
-        + p.m6 * p.r6z * p.r6z * t8 + p.i6xx * t8 * t13 * t13
-        + p.i6xx * t9 * t10 * t12 * t13 + p.i6yy * t8 - p.i6yy * t8 * t13 * t13
-        - p.i6yy * t9 * t10 * t12 * t13 - t287 * t289 * t900 * t901 * t901
-        - t902 * t903 * t903 * t904 * t906;
-    let t912 = t278 - t287 * t290 * t900 * t901 * t901
-        - t902 * t903 * t903 * t904 * t907;
-    let t913 = p.i4yy + p.i5zz + p.i6zz + p.i5xx * t11 * t11
-        + p.i6yy * t11 * t11 * t13 * t13 + p.m6 * p.r6z * p.r6z * t11 * t11
-        - p.i5zz * t11 * t11 + p.i6xx * t11 * t11 - p.i6xx * t11 * t11 * t13 * t13
-        - p.i6zz * t11 * t11 - t288 * t288 * t900 * t901 * t901
-        - t902 * t903 * t903 * t905 * t905 - t908 * t909 * t909 * t910 * t910;
-    let t914 = 1.0 / t913;
-    let t915 = p.i6yy * t11 * t12 * t13 - p.i6xx * t11 * t12 * t13
-        - t288 * t289 * t900 * t901 * t901 - t902 * t903 * t903 * t905 * t906
-        - t908 * t909 * t909 * t910 * t911;
-    let t916 = p.i6zz * t10 - t288 * t290 * t900 * t901 * t901
-        - t902 * t903 * t903 * t905 * t907 - t908 * t909 * t909 * t910 * t912;
-    let t917 = p.i5yy + p.i6yy + p.i6xx * t13 * t13 + p.m6 * p.r6z * p.r6z
-        - p.i6yy * t13 * t13 - t289 * t289 * t900 * t901 * t901
-        - t902 * t903 * t903 * t906 * t906 - t908 * t909 * t909 * t911 * t911
-        - t913 * t914 * t914 * t915 * t915;
-    let t918 = 1.0 / t917;
-    let t919 = -t289 * t290 * t900 * t901 * t901 - t902 * t903 * t903 * t906 * t907
-        - t908 * t909 * t909 * t911 * t912 - t913 * t914 * t914 * t915 * t916;
-    let t920 = 1.0
-        / (p.i6zz - t290 * t290 * t900 * t901 * t901 - t902 * t903 * t903 * t907 * t907
-            - t908 * t909 * t909 * t912 * t912 - t913 * t914 * t914 * t916 * t916
-            - t917 * t918 * t918 * t919 * t919);
-    let t921 = -t286 * t901;
-    let t922 = -t287 * t901 - t903 * t904 * t921;
-    let t923 = -t903 * t904;
-    let t924 = -t288 * t901 - t903 * t905 * t921 - t909 * t910 * t922;
-    let t925 = -t903 * t905 - t909 * t910 * t923;
-    let t926 = -t909 * t910;
-    let t927 = -t289 * t901 - t903 * t906 * t921 - t909 * t911 * t922
-        - t914 * t915 * t924;
-    let t928 = -t903 * t906 - t909 * t911 * t923 - t914 * t915 * t925;
-    let t929 = -t909 * t911 - t914 * t915 * t926;
-    let t930 = -t914 * t915;
-    let t931 = -t290 * t901 - t903 * t907 * t921 - t909 * t912 * t922
-        - t914 * t916 * t924 - t918 * t919 * t927;
-    let t932 = -t903 * t907 - t909 * t912 * t923 - t914 * t916 * t925
-        - t918 * t919 * t928;
-    let t933 = -t909 * t912 - t914 * t916 * t926 - t918 * t919 * t929;
-    let t934 = -t914 * t916 - t918 * t919 * t930;
-    let t935 = -t918 * t919;
-    let t936 = t901 + t903 * t921 * t921 + t909 * t922 * t922 + t914 * t924 * t924
-        + t918 * t927 * t927 + t920 * t931 * t931;
-    let t937 = t903 * t921 + t909 * t922 * t923 + t914 * t924 * t925 + t918 * t927 * t928
-        + t920 * t931 * t932;
-    let t938 = t909 * t922 + t914 * t924 * t926 + t918 * t927 * t929
-        + t920 * t931 * t933;
-    let t939 = t914 * t924 + t918 * t927 * t930 + t920 * t931 * t934;
-    let t940 = t918 * t927 + t920 * t931 * t935;
-    let t941 = t920 * t931;
-    let t942 = t903 + t909 * t923 * t923 + t914 * t925 * t925 + t918 * t928 * t928
-        + t920 * t932 * t932;
-    let t943 = t909 * t923 + t914 * t925 * t926 + t918 * t928 * t929
-        + t920 * t932 * t933;
-    let t944 = t914 * t925 + t918 * t928 * t930 + t920 * t932 * t934;
-    let t945 = t918 * t928 + t920 * t932 * t935;
-    let t946 = t920 * t932;
-    let t947 = t909 + t914 * t926 * t926 + t918 * t929 * t929 + t920 * t933 * t933;
-    let t948 = t914 * t926 + t918 * t929 * t930 + t920 * t933 * t934;
-    let t949 = t918 * t929 + t920 * t933 * t935;
-    let t950 = t920 * t933;
-    let t951 = t914 + t918 * t930 * t930 + t920 * t934 * t934;
-    let t952 = t918 * t930 + t920 * t934 * t935;
-    let t953 = t920 * t934;
-    let t954 = t918 + t920 * t935 * t935;
-    let t955 = t920 * t935;
+            * (t282
+                + t5
+                    * (t0 * (-p.d4 * p.m6 * p.r6z * t3 * t7 - p.m6 * p.r6z * t7 * t185)
+                        + t1
+                            * (-p.d4 * p.m6 * p.r6z * t2 * t7
+                                - p.a3 * p.m6 * p.r6z * t3 * t7))
+                + p.d3 * p.m6 * p.r6z * t167) + dq6 * t352;
+    let t515 = dq1 * t355 + dq2 * t359 + dq3 * t363 + dq4 * t364
+        + dq5 * (p.m6 * p.r6z * t6 * t202 - t259 - p.m6 * p.r6z * t4 * t7 * t41) + t368
+        - t420 * t514;
+    let t516 = t368 + dq1 * t375 + dq2 * t379 + dq3 * t380 + dq4 * t381
+        + dq5 * (-t258 - t259 - p.d4 * p.m6 * p.r6z * t4 * t7) - t421 * t514
+        - t427 * t515;
+    let t517 = dq1 * t384 + dq2 * t388 + dq3 * t391 + t392 + dq5 * t6 * t8 * t9 * t63
+        + dq6 * t393 - t422 * t514 - t428 * t515 - t433 * t516;
+    let t518 = dq6 * t405 - t423 * t514 - t429 * t515 - t434 * t516 - t438 * t517;
+    let t519 = t443
+        * (dq1 * t409 + dq2 * t415 + dq3 * t415 + dq4 * t417 + dq5 * (t239 - t240)
+            - t424 * t514 - t430 * t515 - t435 * t516 - t439 * t517 - t442 * t518);
+    let t520 = t441 * t518 - t442 * t519;
+    let t521 = t437 * t517 - t438 * t520 - t439 * t519;
+    let t522 = t432 * t516 - t433 * t521 - t434 * t520 - t435 * t519;
+    let t523 = t426 * t515 - t427 * t522 - t428 * t521 - t429 * t520 - t430 * t519;
+    let t524 = dq1 * t342 + dq2 * t346 + dq3 * t349 + dq4 * t351 + dq5 * t352;
+    let t525 = dq1 * t356 + t369 + t370 + t371 + t372 - t420 * t524;
+    let t526 = t369 + t370 + t371 + t372 + dq1 * t376 - t421 * t524 - t427 * t525;
+    let t527 = dq1 * t385 + dq2 * t389 + dq3 * t389 + 0.5 * t394 + dq5 * t393
+        - t422 * t524 - t428 * t525 - t433 * t526;
+    let t528 = dq1 * t398 + dq2 * t401 + dq3 * t401 + dq4 * t404 + dq5 * t405
+        - t423 * t524 - t429 * t525 - t434 * t526 - t438 * t527;
+    let t529 = t443
+        * (-t424 * t524 - t430 * t525 - t435 * t526 - t439 * t527 - t442 * t528);
+    let t530 = t441 * t528 - t442 * t529;
+    let t531 = t437 * t527 - t438 * t530 - t439 * t529;
+    let t532 = t432 * t526 - t433 * t531 - t434 * t530 - t435 * t529;
+    let t533 = t426 * t525 - t427 * t532 - t428 * t531 - t429 * t530 - t430 * t529;
     (
         [
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -3102,113 +1655,24 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -t796 * t936 - t816 * t937 - t837 * t938 - t855 * t939 - t873 * t940
-                    - t889 * t941,
-                -t801 * t936 - t821 * t937 - t840 * t938 - t859 * t939 - t877 * t940
-                    - t893 * t941,
-                -t805 * t936 - t826 * t937 - t844 * t938 - t862 * t939 - t880 * t940
-                    - t896 * t941,
-                -t808 * t936 - t829 * t937 - t847 * t938 - t865 * t939 - t882 * t940
-                    - t898 * t941,
-                -t810 * t936 - t831 * t937 - t849 * t938 - t867 * t939
-                    - dq6 * t883 * t940 - t899 * t941,
-                -t811 * t936 - t832 * t937 - t850 * t938 - t868 * t939 - t884 * t940,
+                -(t419 * t474 - t420 * t483 - t421 * t482 - t422 * t481 - t423 * t480
+                    - t424 * t479),
+                -(t419 * t484 - t420 * t493 - t421 * t492 - t422 * t491 - t423 * t490
+                    - t424 * t489),
+                -(t419 * t494 - t420 * t503 - t421 * t502 - t422 * t501 - t423 * t500
+                    - t424 * t499),
+                -(t419 * t504 - t420 * t513 - t421 * t512 - t422 * t511 - t423 * t510
+                    - t424 * t509),
+                -(t419 * t514 - t420 * t523 - t421 * t522 - t422 * t521 - t423 * t520
+                    - t424 * t519),
+                -(t419 * t524 - t420 * t533 - t421 * t532 - t422 * t531 - t423 * t530
+                    - t424 * t529),
             ],
-            [
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                -t796 * t937 - t816 * t942 - t837 * t943 - t855 * t944 - t873 * t945
-                    - t889 * t946,
-                -t801 * t937 - t821 * t942 - t840 * t943 - t859 * t944 - t877 * t945
-                    - t893 * t946,
-                -t805 * t937 - t826 * t942 - t844 * t943 - t862 * t944 - t880 * t945
-                    - t896 * t946,
-                -t808 * t937 - t829 * t942 - t847 * t943 - t865 * t944 - t882 * t945
-                    - t898 * t946,
-                -t810 * t937 - t831 * t942 - t849 * t943 - t867 * t944
-                    - dq6 * t883 * t945 - t899 * t946,
-                -t811 * t937 - t832 * t942 - t850 * t943 - t868 * t944 - t884 * t945,
-            ],
-            [
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                -t796 * t938 - t816 * t943 - t837 * t947 - t855 * t948 - t873 * t949
-                    - t889 * t950,
-                -t801 * t938 - t821 * t943 - t840 * t947 - t859 * t948 - t877 * t949
-                    - t893 * t950,
-                -t805 * t938 - t826 * t943 - t844 * t947 - t862 * t948 - t880 * t949
-                    - t896 * t950,
-                -t808 * t938 - t829 * t943 - t847 * t947 - t865 * t948 - t882 * t949
-                    - t898 * t950,
-                -t810 * t938 - t831 * t943 - t849 * t947 - t867 * t948
-                    - dq6 * t883 * t949 - t899 * t950,
-                -t811 * t938 - t832 * t943 - t850 * t947 - t868 * t948 - t884 * t949,
-            ],
-            [
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                -t796 * t939 - t816 * t944 - t837 * t948 - t855 * t951 - t873 * t952
-                    - t889 * t953,
-                -t801 * t939 - t821 * t944 - t840 * t948 - t859 * t951 - t877 * t952
-                    - t893 * t953,
-                -t805 * t939 - t826 * t944 - t844 * t948 - t862 * t951 - t880 * t952
-                    - t896 * t953,
-                -t808 * t939 - t829 * t944 - t847 * t948 - t865 * t951 - t882 * t952
-                    - t898 * t953,
-                -t810 * t939 - t831 * t944 - t849 * t948 - t867 * t951
-                    - dq6 * t883 * t952 - t899 * t953,
-                -t811 * t939 - t832 * t944 - t850 * t948 - t868 * t951 - t884 * t952,
-            ],
-            [
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                -t796 * t940 - t816 * t945 - t837 * t949 - t855 * t952 - t873 * t954
-                    - t889 * t955,
-                -t801 * t940 - t821 * t945 - t840 * t949 - t859 * t952 - t877 * t954
-                    - t893 * t955,
-                -t805 * t940 - t826 * t945 - t844 * t949 - t862 * t952 - t880 * t954
-                    - t896 * t955,
-                -t808 * t940 - t829 * t945 - t847 * t949 - t865 * t952 - t882 * t954
-                    - t898 * t955,
-                -t810 * t940 - t831 * t945 - t849 * t949 - t867 * t952
-                    - dq6 * t883 * t954 - t899 * t955,
-                -t811 * t940 - t832 * t945 - t850 * t949 - t868 * t952 - t884 * t954,
-            ],
-            [
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                -t796 * t941 - t816 * t946 - t837 * t950 - t855 * t953 - t873 * t955
-                    - t889 * t920,
-                -t801 * t941 - t821 * t946 - t840 * t950 - t859 * t953 - t877 * t955
-                    - t893 * t920,
-                -t805 * t941 - t826 * t946 - t844 * t950 - t862 * t953 - t880 * t955
-                    - t896 * t920,
-                -t808 * t941 - t829 * t946 - t847 * t950 - t865 * t953 - t882 * t955
-                    - t898 * t920,
-                -t810 * t941 - t831 * t946 - t849 * t950 - t867 * t953
-                    - dq6 * t883 * t955 - t899 * t920,
-                -t811 * t941 - t832 * t946 - t850 * t950 - t868 * t953 - t884 * t955,
-            ],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t483, -t493, -t503, -t513, -t523, -t533],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t482, -t492, -t502, -t512, -t522, -t532],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t481, -t491, -t501, -t511, -t521, -t531],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t480, -t490, -t500, -t510, -t520, -t530],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t479, -t489, -t499, -t509, -t519, -t529],
         ],
         [
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -3217,18 +1681,47 @@ pub fn state_matrices(
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            [t936, t937, t938, t939, t940, t941],
-            [t937, t942, t943, t944, t945, t946],
-            [t938, t943, t947, t948, t949, t950],
-            [t939, t944, t948, t951, t952, t953],
-            [t940, t945, t949, t952, t954, t955],
-            [t941, t946, t950, t953, t955, t920],
+            [
+                t419 + t426 * t444 * t444 + t432 * t445 * t445 + t437 * t447 * t447
+                    + t441 * t450 * t450 + t443 * t454 * t454,
+                t459,
+                t460,
+                t461,
+                t462,
+                t463,
+            ],
+            [
+                t459,
+                t426 + t432 * t446 * t446 + t437 * t448 * t448 + t441 * t451 * t451
+                    + t443 * t455 * t455,
+                t464,
+                t465,
+                t466,
+                t467,
+            ],
+            [
+                t460,
+                t464,
+                t432 + t437 * t449 * t449 + t441 * t452 * t452 + t443 * t456 * t456,
+                t468,
+                t469,
+                t470,
+            ],
+            [
+                t461,
+                t465,
+                t468,
+                t437 + t441 * t453 * t453 + t443 * t457 * t457,
+                t471,
+                t472,
+            ],
+            [t462, t466, t469, t471, t441 + t443 * t458 * t458, t473],
+            [t463, t467, t470, t472, t473, t443],
         ],
     )
 }
 /// The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7.
 pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
-    let q1 = x[0];
     let q2 = x[1];
     let q3 = x[2];
     let q4 = x[3];
@@ -3240,1411 +1733,644 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let dq4 = x[9];
     let dq5 = x[10];
     let dq6 = x[11];
-    let t0 = q1.cos();
-    let t1 = q1.sin();
-    let t2 = q2.cos();
-    let t3 = q2.sin();
-    let t4 = p.a2 * t2;
-    let t5 = p.a2 * t3;
-    let t6 = q3.cos();
-    let t7 = q3.sin();
-    let t8 = q4.cos();
-    let t9 = q4.sin();
-    let t10 = q5.cos();
-    let t11 = q5.sin();
-    let t12 = q6.cos();
-    let t13 = q6.sin();
-    let t14 = p.a2 * t0 * t2;
-    let t15 = p.a2 * t1 * t2;
-    let t16 = t2 * t6 - t3 * t7;
-    let t17 = t2 * t7;
-    let t18 = t3 * t6;
-    let t19 = -t17 - t18;
-    let t20 = p.a3 * t2 * t6;
-    let t21 = p.a3 * t3 * t7;
-    let t22 = t17 + t18;
-    let t23 = p.a3 * t3 * t6;
-    let t24 = p.a3 * t2 * t7;
-    let t25 = t5 + t23 + t24;
-    let t26 = t0 * t2 * t6;
-    let t27 = t0 * t3 * t7;
-    let t28 = t26 - t27;
-    let t29 = -t0 * t2 * t7 - t0 * t3 * t6;
-    let t30 = p.d3 * t1;
-    let t31 = p.a3 * t0 * t2 * t6;
-    let t32 = p.a3 * t0 * t3 * t7;
-    let t33 = t14 + t30 + t31 - t32;
-    let t34 = t1 * t2 * t6;
-    let t35 = t1 * t3 * t7;
-    let t36 = t34 - t35;
-    let t37 = t1 * t2 * t7;
-    let t38 = t1 * t3 * t6;
-    let t39 = -t37 - t38;
-    let t40 = p.d3 * t0;
-    let t41 = p.a3 * t1 * t2 * t6;
-    let t42 = p.a3 * t1 * t3 * t7;
-    let t43 = t15 - t40 + t41 - t42;
-    let t44 = t2 * t6 * t8 - t3 * t7 * t8;
-    let t45 = t2 * t6 * t9;
-    let t46 = t3 * t7 * t9;
-    let t47 = t45 - t46;
-    let t48 = p.d4 * t2 * t7;
-    let t49 = p.d4 * t3 * t6;
-    let t50 = t4 + t20 - t21 - t48 - t49;
-    let t51 = t3 * t6 * t8;
-    let t52 = t2 * t7 * t8;
-    let t53 = t51 + t52;
-    let t54 = t3 * t6 * t9;
-    let t55 = t2 * t7 * t9;
-    let t56 = t54 + t55;
-    let t57 = p.d4 * t2 * t6;
-    let t58 = p.d4 * t3 * t7;
-    let t59 = t5 + t23 + t24 + t57 - t58;
-    let t60 = t1 * t9;
-    let t61 = t0 * t2 * t6 * t8;
-    let t62 = t0 * t3 * t7 * t8;
-    let t63 = t61 - t60 - t62;
-    let t64 = t1 * t8;
-    let t65 = t0 * t2 * t6 * t9;
-    let t66 = t0 * t3 * t7 * t9;
-    let t67 = t64 + t65 - t66;
-    let t68 = t14 + t30 + t31 - t32 - p.d4 * t0 * t2 * t7 - p.d4 * t0 * t3 * t6;
-    let t69 = t0 * t9;
-    let t70 = t1 * t2 * t6 * t8;
-    let t71 = t1 * t3 * t7 * t8;
-    let t72 = t69 + t70 - t71;
-    let t73 = t0 * t8;
-    let t74 = t1 * t2 * t6 * t9;
-    let t75 = t1 * t3 * t7 * t9;
-    let t76 = t74 - t73 - t75;
-    let t77 = p.d4 * t1 * t2 * t7;
-    let t78 = p.d4 * t1 * t3 * t6;
-    let t79 = t15 - t40 + t41 - t42 - t77 - t78;
-    let t80 = t2 * t6 * t8 * t10;
-    let t81 = t2 * t7 * t11;
-    let t82 = t3 * t6 * t11;
-    let t83 = t3 * t7 * t8 * t10;
-    let t84 = t80 - t81 - t82 - t83;
-    let t85 = t46 - t45;
-    let t86 = t3 * t7 * t8 * t11 - t2 * t6 * t8 * t11 - t2 * t7 * t10 - t3 * t6 * t10;
-    let t87 = t2 * t6 * t11;
-    let t88 = t2 * t7 * t8 * t10;
-    let t89 = t3 * t6 * t8 * t10;
-    let t90 = t3 * t7 * t11;
-    let t91 = t87 + t88 + t89 - t90;
-    let t92 = -t54 - t55;
-    let t93 = t2 * t6 * t10;
-    let t94 = t2 * t7 * t8 * t11;
-    let t95 = t3 * t6 * t8 * t11;
-    let t96 = t3 * t7 * t10;
-    let t97 = t93 - t94 - t95 - t96;
-    let t98 = t1 * t9 * t10;
-    let t99 = t0 * t2 * t6 * t8 * t10;
-    let t100 = t0 * t2 * t7 * t11;
-    let t101 = t0 * t3 * t6 * t11;
-    let t102 = t0 * t3 * t7 * t8 * t10;
-    let t103 = t99 - t98 - t100 - t101 - t102;
-    let t104 = t66 - t64 - t65;
-    let t105 = t1 * t9 * t11 - t0 * t2 * t6 * t8 * t11 - t0 * t2 * t7 * t10
-        - t0 * t3 * t6 * t10 + t0 * t3 * t7 * t8 * t11;
-    let t106 = t0 * t9 * t10;
-    let t107 = t1 * t2 * t6 * t8 * t10;
-    let t108 = t1 * t2 * t7 * t11;
-    let t109 = t1 * t3 * t6 * t11;
-    let t110 = t1 * t3 * t7 * t8 * t10;
-    let t111 = t106 + t107 - t108 - t109 - t110;
-    let t112 = t73 - t74 + t75;
-    let t113 = t0 * t9 * t11;
-    let t114 = t1 * t2 * t6 * t8 * t11;
-    let t115 = t1 * t2 * t7 * t10;
-    let t116 = t1 * t3 * t6 * t10;
-    let t117 = t1 * t3 * t7 * t8 * t11;
-    let t118 = t117 - t113 - t114 - t115 - t116;
-    let t119 = t9 * t10 * t12;
-    let t120 = t8 * t13;
-    let t121 = t119 + t120;
-    let t122 = -t119 - t120;
-    let t123 = t9 * t10 * t13 - t8 * t12;
-    let t124 = t2 * t6 * t8 * t10 * t12;
-    let t125 = t2 * t6 * t9 * t13;
-    let t126 = t2 * t7 * t11 * t12;
-    let t127 = t3 * t6 * t11 * t12;
-    let t128 = t3 * t7 * t8 * t10 * t12;
-    let t129 = t3 * t7 * t9 * t13;
-    let t130 = t124 - t125 - t126 - t127 - t128 + t129;
-    let t131 = t2 * t7 * t11 * t13 - t2 * t6 * t8 * t10 * t13 - t2 * t6 * t9 * t12
-        + t3 * t6 * t11 * t13 + t3 * t7 * t8 * t10 * t13 + t3 * t7 * t9 * t12;
-    let t132 = t2 * t6 * t11 * t12;
-    let t133 = t2 * t7 * t8 * t10 * t12;
-    let t134 = t2 * t7 * t9 * t13;
-    let t135 = t3 * t6 * t8 * t10 * t12;
-    let t136 = t3 * t6 * t9 * t13;
-    let t137 = t3 * t7 * t11 * t12;
-    let t138 = t132 + t133 - t134 + t135 - t136 - t137;
-    let t139 = t2 * t6 * t11 * t13;
-    let t140 = t2 * t7 * t8 * t10 * t13;
-    let t141 = t2 * t7 * t9 * t12;
-    let t142 = t3 * t6 * t8 * t10 * t13;
-    let t143 = t3 * t6 * t9 * t12;
-    let t144 = t3 * t7 * t11 * t13;
-    let t145 = t144 - t139 - t140 - t141 - t142 - t143;
-    let t146 = t0 * t2 * t6 * t8 * t10 * t12;
-    let t147 = t0 * t2 * t6 * t9 * t13;
-    let t148 = t0 * t2 * t7 * t11 * t12;
-    let t149 = t0 * t3 * t6 * t11 * t12;
-    let t150 = t0 * t3 * t7 * t8 * t10 * t12;
-    let t151 = t0 * t3 * t7 * t9 * t13;
-    let t152 = t1 * t8 * t13;
-    let t153 = t1 * t9 * t10 * t12;
-    let t154 = t146 - t147 - t148 - t149 - t150 + t151 - t152 - t153;
-    let t155 = t0 * t2 * t7 * t11 * t13 - t0 * t2 * t6 * t8 * t10 * t13
-        - t0 * t2 * t6 * t9 * t12 + t0 * t3 * t6 * t11 * t13
-        + t0 * t3 * t7 * t8 * t10 * t13 + t0 * t3 * t7 * t9 * t12 - t1 * t8 * t12
-        + t1 * t9 * t10 * t13;
-    let t156 = t0 * t8 * t13;
-    let t157 = t0 * t9 * t10 * t12;
-    let t158 = t1 * t2 * t6 * t8 * t10 * t12;
-    let t159 = t1 * t2 * t6 * t9 * t13;
-    let t160 = t1 * t2 * t7 * t11 * t12;
-    let t161 = t1 * t3 * t6 * t11 * t12;
-    let t162 = t1 * t3 * t7 * t8 * t10 * t12;
-    let t163 = t1 * t3 * t7 * t9 * t13;
-    let t164 = t156 + t157 + t158 - t159 - t160 - t161 - t162 + t163;
-    let t165 = t0 * t8 * t12;
-    let t166 = t0 * t9 * t10 * t13;
-    let t167 = t1 * t2 * t6 * t8 * t10 * t13;
-    let t168 = t1 * t2 * t6 * t9 * t12;
-    let t169 = t1 * t2 * t7 * t11 * t13;
-    let t170 = t1 * t3 * t6 * t11 * t13;
-    let t171 = t1 * t3 * t7 * t8 * t10 * t13;
-    let t172 = t1 * t3 * t7 * t9 * t12;
-    let t173 = t165 - t166 - t167 - t168 + t169 + t170 + t171 + t172;
-    let t174 = p.a2 + p.r2x;
-    let t175 = p.r2y * t3;
-    let t176 = p.r2x * t2;
-    let t177 = t175 - t4 - t176;
-    let t178 = t29 * t33;
-    let t179 = t39 * t43;
-    let t180 = t16 * t25;
-    let t181 = p.a2 * t7;
-    let t182 = p.r3x + t28 * t33 + t36 * t43 + t22 * t25;
-    let t183 = p.r3z - t181;
-    let t184 = p.d3 * t2 * t6;
-    let t185 = p.d3 * t3 * t7;
-    let t186 = p.r3y * t2 * t6;
-    let t187 = p.r3y * t3 * t7;
-    let t188 = t184 - t185 - t186 + t187;
-    let t189 = t16 * t182 - t22 * t183;
-    let t190 = p.r3y * t2 * t7 - p.d3 * t2 * t7 - p.d3 * t3 * t6 + p.r3y * t3 * t6;
-    let t191 = p.a2 * t6;
-    let t192 = p.a3 + t191;
-    let t193 = p.a3 + p.r3x + t191;
-    let t194 = t181 - p.r3z;
-    let t195 = p.a3 + p.r3x;
-    let t196 = t63 * t68 + t72 * t79 + t53 * t59;
-    let t197 = t67 * t68 + t76 * t79 + t56 * t59;
-    let t198 = p.r4y + t29 * t68 + t39 * t79 + t16 * t59;
-    let t199 = t16 * t197 - t56 * t198;
-    let t200 = t56 * t196 - t53 * t197;
-    let t201 = t53 * t198;
-    let t202 = t16 * t196;
-    let t203 = t201 - t202;
-    let t204 = p.d4 * t8;
-    let t205 = p.r4y * t8;
-    let t206 = p.a2 * t7 * t8 - t204 - t205;
-    let t207 = p.a2 * t7 * t9;
-    let t208 = p.d4 * t9;
-    let t209 = p.r4y * t9;
-    let t210 = t207 - t208 - t209;
-    let t211 = -t204 - t205;
-    let t212 = -t208 - t209;
-    let t213 = p.i4xx * t9 * t53;
-    let t214 = p.i4zz * t8 * t56;
-    let t215 = p.i4xx * t9 * t9;
-    let t216 = p.i4zz * t8 * t8;
-    let t217 = t59 * t91;
-    let t218 = t68 * t103 + t79 * t111 + t217;
-    let t219 = t68 * t104 + t79 * t112 + t59 * t92;
-    let t220 = t68 * t105;
-    let t221 = t79 * t118;
-    let t222 = t59 * t97;
-    let t223 = t220 + t221 + t222;
-    let t224 = t92 * t223;
-    let t225 = t97 * t219;
-    let t226 = t224 - t225;
-    let t227 = t97 * t218 - t91 * t223;
-    let t228 = t91 * t219 - t92 * t218;
-    let t229 = p.d3 * t9 * t10;
-    let t230 = t217 + t50 * t84 - t229;
-    let t231 = -p.d3 * t8 - p.a2 * t6 * t9 - p.a3 * t9;
-    let t232 = t50 * t86;
-    let t233 = p.d3 * t9 * t11;
-    let t234 = t222 + t232 + t233;
-    let t235 = t8 * t234;
-    let t236 = t9 * t11 * t231;
-    let t237 = -t235 - t236;
-    let t238 = t9 * t11 * t230 + t9 * t10 * t234;
-    let t239 = t9 * t10 * t231;
-    let t240 = t8 * t230 - t239;
-    let t241 = p.a3 * t11;
-    let t242 = p.d4 * t8 * t10;
-    let t243 = t241 - t242;
-    let t244 = p.a3 * t10 + p.d4 * t8 * t11;
-    let t245 = p.i5yy * t8;
-    let t246 = p.i5xx * t9 * t10 * t91;
-    let t247 = p.i5yy * t8 * t92;
-    let t248 = p.i5zz * t9 * t11 * t97;
-    let t249 = p.i5xx * t9 * t9 * t10 * t10;
-    let t250 = p.i5yy * t8 * t8;
-    let t251 = p.i5zz * t9 * t9 * t11 * t11;
-    let t252 = p.i5xx * t9 * t10 * t11;
-    let t253 = p.i5zz * t9 * t10 * t11;
-    let t254 = t244 * t244;
-    let t255 = t59 * t138;
-    let t256 = t68 * t154 + t79 * t164 + t255;
-    let t257 = t59 * t145;
-    let t258 = t68 * t155 + t79 * t173 + t257;
-    let t259 = p.r6z + t220 + t221 + t222;
-    let t260 = t145 * t259;
-    let t261 = t97 * t258;
-    let t262 = t260 - t261;
-    let t263 = t97 * t256 - t138 * t259;
-    let t264 = t138 * t258 - t145 * t256;
-    let t265 = t255 + t50 * t130 + p.d3 * t122;
-    let t266 = t257 + t50 * t131 + p.d3 * t123;
-    let t267 = p.r6z + t222 + t232 + t233;
-    let t268 = t123 * t267;
-    let t269 = t9 * t11 * t266;
-    let t270 = t268 - t269;
-    let t271 = t9 * t11 * t265 - t122 * t267;
-    let t272 = t122 * t266 - t123 * t265;
-    let t273 = p.a3 * t11 * t12;
-    let t274 = p.d4 * t8 * t10 * t12;
-    let t275 = p.d4 * t9 * t13;
-    let t276 = p.r6z * t8 * t12;
-    let t277 = p.r6z * t9 * t10 * t13;
-    let t278 = t273 - t274 + t275 - t276 + t277;
-    let t279 = p.d4 * t8 * t10 * t13 - p.a3 * t11 * t13 + p.d4 * t9 * t12
-        + p.r6z * t8 * t13 + p.r6z * t9 * t10 * t12;
-    let t280 = p.i6zz * t9 * t11;
-    let t281 = p.i6xx * t122 * t138;
-    let t282 = p.i6yy * t123 * t145;
-    let t283 = p.i6zz * t9 * t11 * t97;
-    let t284 = p.i6xx * t122 * t122;
-    let t285 = p.i6yy * t123 * t123;
-    let t286 = p.i6zz * t9 * t9 * t11 * t11;
-    let t287 = p.i6zz * t9 * t10 * t11;
-    let t288 = p.m2 * (-p.r2y * p.r2z * t2 - p.r2z * t3 * t174)
-        + p.m3 * (t188 * t194 + t190 * t193)
-        + p.m4 * (t199 * t206 + t192 * t200 + t203 * t210) - t213 + t214
-        + p.m5 * (t226 * t237 + t227 * t238 + t228 * t240) - t246 - t247 + t248
-        + p.m6 * (t262 * t270 + t263 * t271 + t264 * t272) + t281 + t282 + t283;
-    let t289 = p.m3 * (t190 * t195 - p.r3z * t188) - t213 + t214
-        + p.m4 * (t199 * t211 + p.a3 * t200 + t203 * t212) - t246 - t247 + t248
-        + p.m5 * (t226 * t243 + p.d4 * t9 * t227 + t228 * t244) + t281 + t282 + t283
-        + p.m6 * (t262 * t278 + t263 * t279 + t244 * t264);
-    let t290 = p.i4yy * t16 + p.i5xx * t11 * t91 + p.i5zz * t10 * t97
-        + p.m6 * (-p.r6z * t11 * t13 * t262 - p.r6z * t11 * t12 * t263)
-        + p.i6xx * t11 * t12 * t138 - p.i6yy * t11 * t13 * t145 + p.i6zz * t10 * t97;
-    let t291 = p.m6 * (p.r6z * t13 * t263 - p.r6z * t12 * t262) - p.i5yy * t92
-        - p.i6xx * t13 * t138 - p.i6yy * t12 * t145;
-    let t292 = p.i6zz * t2 * t6 * t10 - p.i6zz * t2 * t7 * t8 * t11
-        - p.i6zz * t3 * t6 * t8 * t11 - p.i6zz * t3 * t7 * t10;
-    let t293 = t35 - t34;
-    let t294 = t68 * t112;
-    let t295 = t40 - t15 - t41 + t42 + t77 + t78;
-    let t296 = t68 * t76;
-    let t297 = t294 + t67 * t295 + t67 * t79 + t296;
-    let t298 = t68 * (t37 + t38) + t29 * t295 + t29 * t79 + t39 * t68;
-    let t299 = t16 * t297 - t56 * t298;
-    let t300 = t71 - t69 - t70;
-    let t301 = t68 * t300 + t63 * t295 + t63 * t79 + t68 * t72;
-    let t302 = t56 * t301 - t53 * t297;
-    let t303 = t53 * t298 - t16 * t301;
-    let t304 = t105 * t295 + t68 * (t113 + t114 + t115 + t116 - t117) + t68 * t118
-        + t79 * t105;
-    let t305 = t294 + t296 + t104 * t295 + t79 * t104;
-    let t306 = t92 * t304 - t97 * t305;
-    let t307 = t108 - t106 - t107 + t109 + t110;
-    let t308 = t103 * t295 + t68 * t307 + t68 * t111 + t79 * t103;
-    let t309 = t97 * t308 - t91 * t304;
-    let t310 = t91 * t305 - t92 * t308;
-    let t311 = t155 * t295
-        + t68 * (t166 - t165 + t167 + t168 - t169 - t170 - t171 - t172) + t68 * t173
-        + t79 * t155;
-    let t312 = t145 * t304 - t97 * t311;
-    let t313 = t159 - t156 - t157 - t158 + t160 + t161 + t162 - t163;
-    let t314 = t154 * t295 + t68 * t313 + t68 * t164 + t79 * t154;
-    let t315 = t97 * t314 - t138 * t304;
-    let t316 = t138 * t311 - t145 * t314;
-    let t317 = p.m2 * t177 * (t5 + p.r2x * t3 + p.r2y * t2);
-    let t318 = p.i2xx * t2 * t3;
-    let t319 = p.i2yy * t2 * t3;
-    let t320 = t188 * t190;
-    let t321 = t19 * t182;
-    let t322 = p.a2 * t0 * t3;
-    let t323 = p.a3 * t0 * t3 * t6;
-    let t324 = p.a3 * t0 * t2 * t7;
-    let t325 = p.a2 * t1 * t3;
-    let t326 = p.a3 * t1 * t3 * t6;
-    let t327 = p.a3 * t1 * t2 * t7;
-    let t328 = t16 * t183;
-    let t329 = t185 - t184 + t186 - t187;
-    let t330 = t190 * t329;
-    let t331 = p.m3
-        * (2.0 * t320
-            + 2.0 * t189
-                * (t321
-                    + t16
-                        * (t178 + t179 + t180 + t28 * (-t322 - t323 - t324)
-                            + t36 * (-t325 - t326 - t327) + (t4 + t20 - t21) * t22)
-                    - t328) + 2.0 * t330);
-    let t332 = p.i3xx * t16 * t22;
-    let t333 = p.i3zz * t16 * t19;
-    let t334 = t19 * t197;
-    let t335 = t0 * t3 * t6 * t9;
-    let t336 = t0 * t2 * t7 * t9;
-    let t337 = t68 * (-t335 - t336);
-    let t338 = p.d4 * t0 * t3 * t7;
-    let t339 = p.d4 * t0 * t2 * t6;
-    let t340 = t338 - t322 - t323 - t324 - t339;
-    let t341 = t1 * t3 * t6 * t9;
-    let t342 = t1 * t2 * t7 * t9;
-    let t343 = t79 * (-t341 - t342);
-    let t344 = p.d4 * t1 * t3 * t7;
-    let t345 = p.d4 * t1 * t2 * t6;
-    let t346 = t344 - t325 - t326 - t327 - t345;
-    let t347 = t47 * t59;
-    let t348 = t337 + t67 * t340 + t343 + t76 * t346 + t347 + t50 * t56;
-    let t349 = t47 * t198;
-    let t350 = t68 * (t27 - t26);
-    let t351 = t79 * t293;
-    let t352 = t19 * t59;
-    let t353 = t350 + t29 * t340 + t351 + t39 * t346 + t352 + t16 * t50;
-    let t354 = t334 + t16 * t348 - t349 - t56 * t353;
-    let t355 = t47 * t196;
-    let t356 = t68 * (-t0 * t3 * t6 * t8 - t0 * t2 * t7 * t8);
-    let t357 = t79 * (-t1 * t3 * t6 * t8 - t1 * t2 * t7 * t8);
-    let t358 = t44 * t59;
-    let t359 = t356 + t63 * t340 + t357 + t72 * t346 + t358 + t50 * t53;
-    let t360 = t44 * t197;
-    let t361 = t355 + t56 * t359 - t360 - t53 * t348;
-    let t362 = t44 * t198;
-    let t363 = t19 * t196;
-    let t364 = t362 + t53 * t353 - t363 - t16 * t359;
-    let t365 = p.m4 * (2.0 * t199 * t354 + 2.0 * t200 * t361 + 2.0 * t203 * t364);
-    let t366 = p.i4xx * t44 * t53;
-    let t367 = p.i4yy * t16 * t19;
-    let t368 = p.i4zz * t47 * t56;
-    let t369 = t85 * t223;
-    let t370 = t68
-        * (t0 * t3 * t6 * t8 * t11 + t0 * t3 * t7 * t10 - t0 * t2 * t6 * t10
-            + t0 * t2 * t7 * t8 * t11);
-    let t371 = t79
-        * (t1 * t3 * t6 * t8 * t11 + t1 * t3 * t7 * t10 - t1 * t2 * t6 * t10
-            + t1 * t2 * t7 * t8 * t11);
-    let t372 = t50 * t97;
-    let t373 = t59 * t86;
-    let t374 = t105 * t340 + t370 + t118 * t346 + t371 + t372 + t373;
-    let t375 = t86 * t219;
-    let t376 = t68 * (t335 + t336);
-    let t377 = t79 * (t341 + t342);
-    let t378 = t59 * t85;
-    let t379 = t104 * t340 + t376 + t112 * t346 + t377 + t50 * t92 + t378;
-    let t380 = t369 + t92 * t374 - t375 - t97 * t379;
-    let t381 = t86 * t218;
-    let t382 = t68
-        * (t0 * t3 * t7 * t11 - t0 * t3 * t6 * t8 * t10 - t0 * t2 * t6 * t11
-            - t0 * t2 * t7 * t8 * t10);
-    let t383 = t79
-        * (t1 * t3 * t7 * t11 - t1 * t3 * t6 * t8 * t10 - t1 * t2 * t6 * t11
-            - t1 * t2 * t7 * t8 * t10);
-    let t384 = t50 * t91;
-    let t385 = t59 * t84;
-    let t386 = t103 * t340 + t382 + t111 * t346 + t383 + t384 + t385;
-    let t387 = t84 * t223;
-    let t388 = t381 + t97 * t386 - t387 - t91 * t374;
-    let t389 = t84 * t219;
-    let t390 = t85 * t218;
-    let t391 = t389 + t91 * t379 - t390 - t92 * t386;
-    let t392 = p.m5 * (2.0 * t226 * t380 + 2.0 * t227 * t388 + 2.0 * t228 * t391);
-    let t393 = p.i5xx * t84 * t91;
-    let t394 = p.i5yy * t85 * t92;
-    let t395 = p.i5zz * t86 * t97;
-    let t396 = t131 * t259;
-    let t397 = t86 * t258;
-    let t398 = t68
-        * (t0 * t3 * t6 * t8 * t10 * t13 + t0 * t3 * t6 * t9 * t12
-            - t0 * t3 * t7 * t11 * t13 + t0 * t2 * t6 * t11 * t13
-            + t0 * t2 * t7 * t8 * t10 * t13 + t0 * t2 * t7 * t9 * t12);
-    let t399 = t79
-        * (t1 * t3 * t6 * t8 * t10 * t13 + t1 * t3 * t6 * t9 * t12
-            - t1 * t3 * t7 * t11 * t13 + t1 * t2 * t6 * t11 * t13
-            + t1 * t2 * t7 * t8 * t10 * t13 + t1 * t2 * t7 * t9 * t12);
-    let t400 = t50 * t145;
-    let t401 = t59 * t131;
-    let t402 = t155 * t340 + t398 + t173 * t346 + t399 + t400 + t401;
-    let t403 = t396 + t145 * t374 - t397 - t97 * t402;
-    let t404 = t86 * t256;
-    let t405 = t68
-        * (t0 * t3 * t6 * t9 * t13 - t0 * t3 * t6 * t8 * t10 * t12
-            + t0 * t3 * t7 * t11 * t12 - t0 * t2 * t6 * t11 * t12
-            - t0 * t2 * t7 * t8 * t10 * t12 + t0 * t2 * t7 * t9 * t13);
-    let t406 = t79
-        * (t1 * t3 * t6 * t9 * t13 - t1 * t3 * t6 * t8 * t10 * t12
-            + t1 * t3 * t7 * t11 * t12 - t1 * t2 * t6 * t11 * t12
-            - t1 * t2 * t7 * t8 * t10 * t12 + t1 * t2 * t7 * t9 * t13);
-    let t407 = t50 * t138;
-    let t408 = t59 * t130;
-    let t409 = t154 * t340 + t405 + t164 * t346 + t406 + t407 + t408;
-    let t410 = t130 * t259;
-    let t411 = t404 + t97 * t409 - t410 - t138 * t374;
-    let t412 = t130 * t258;
-    let t413 = t131 * t256;
-    let t414 = t412 + t138 * t402 - t413 - t145 * t409;
-    let t415 = p.m6 * (2.0 * t262 * t403 + 2.0 * t263 * t411 + 2.0 * t264 * t414);
-    let t416 = p.i6xx * t130 * t138;
-    let t417 = p.i6yy * t131 * t145;
-    let t418 = p.i6zz * t86 * t97;
-    let t419 = p.m3
-        * (2.0 * t320 + 2.0 * t330
-            + 2.0 * t189
-                * (t321 - t328
-                    + t16
-                        * (t178 + t179 + t180 + t28 * (-t323 - t324)
-                            + t36 * (-t326 - t327) + t22 * (t20 - t21))
-                    + p.a2 * t6 * t22));
-    let t420 = t338 - t323 - t324 - t339;
-    let t421 = t344 - t326 - t327 - t345;
-    let t422 = t20 - t21 - t48 - t49;
-    let t423 = t337 + t343 + t347 + t67 * t420 + t76 * t421 + t56 * t422;
-    let t424 = t350 + t351 + t352 + t29 * t420 + t39 * t421 + t16 * t422;
-    let t425 = t334 - t349 + t16 * t423 - t56 * t424;
-    let t426 = t356 + t357 + t358 + t63 * t420 + t72 * t421 + t53 * t422;
-    let t427 = t355 - t360 + t56 * t426 - t53 * t423;
-    let t428 = t362 - t363 + t53 * t424 - t16 * t426;
-    let t429 = p.m4 * (2.0 * t199 * t425 + 2.0 * t200 * t427 + 2.0 * t203 * t428);
-    let t430 = t97 * t422;
-    let t431 = t370 + t371 + t373 + t105 * t420 + t118 * t421 + t430;
-    let t432 = t376 + t377 + t378 + t104 * t420 + t112 * t421 + t92 * t422;
-    let t433 = t369 - t375 + t92 * t431 - t97 * t432;
-    let t434 = t91 * t422;
-    let t435 = t382 + t383 + t385 + t103 * t420 + t111 * t421 + t434;
-    let t436 = t381 - t387 + t97 * t435 - t91 * t431;
-    let t437 = t389 - t390 + t91 * t432 - t92 * t435;
-    let t438 = p.m5 * (2.0 * t226 * t433 + 2.0 * t227 * t436 + 2.0 * t228 * t437);
-    let t439 = t145 * t422;
-    let t440 = t398 + t399 + t401 + t155 * t420 + t173 * t421 + t439;
-    let t441 = t396 - t397 + t145 * t431 - t97 * t440;
-    let t442 = t138 * t422;
-    let t443 = t405 + t406 + t408 + t154 * t420 + t164 * t421 + t442;
-    let t444 = t404 - t410 + t97 * t443 - t138 * t431;
-    let t445 = t412 - t413 + t138 * t440 - t145 * t443;
-    let t446 = p.m6 * (2.0 * t262 * t441 + 2.0 * t263 * t444 + 2.0 * t264 * t445);
-    let t447 = t202 - t201;
-    let t448 = t56 * t219 - t92 * t197;
-    let t449 = t92 * t198 - t16 * t219;
-    let t450 = p.m4 * (2.0 * t199 * t447 + 2.0 * t200 * t448 + 2.0 * t203 * t449);
-    let t451 = p.i4xx * t53 * t92;
-    let t452 = p.i4zz * t53 * t56;
-    let t453 = -t51 - t52;
-    let t454 = t2 * t7 * t9 * t11 + t3 * t6 * t9 * t11;
-    let t455 = t59 * t454;
-    let t456 = t68 * (t1 * t8 * t11 + t0 * t2 * t6 * t9 * t11 - t0 * t3 * t7 * t9 * t11)
-        + t79 * (t1 * t2 * t6 * t9 * t11 - t0 * t8 * t11 - t1 * t3 * t7 * t9 * t11)
-        + t455;
-    let t457 = t68 * (t60 - t61 + t62) + t79 * t300 + t59 * t453;
-    let t458 = t223 * t453 + t92 * t456 - t219 * t454 - t97 * t457;
-    let t459 = -t2 * t7 * t9 * t10 - t3 * t6 * t9 * t10;
-    let t460 = t59 * t459;
-    let t461 = t68 * (t0 * t3 * t7 * t9 * t10 - t1 * t8 * t10 - t0 * t2 * t6 * t9 * t10)
-        + t79 * (t0 * t8 * t10 - t1 * t2 * t6 * t9 * t10 + t1 * t3 * t7 * t9 * t10)
-        + t460;
-    let t462 = t218 * t454 + t97 * t461 - t223 * t459 - t91 * t456;
-    let t463 = t219 * t459 + t91 * t457 - t218 * t453 - t92 * t461;
-    let t464 = p.m5 * (2.0 * t226 * t458 + 2.0 * t227 * t462 + 2.0 * t228 * t463);
-    let t465 = p.i5xx * t91 * t459;
-    let t466 = p.i5yy * t92 * t453;
-    let t467 = p.i5zz * t97 * t454;
-    let t468 = t2 * t7 * t9 * t10 * t13 - t2 * t7 * t8 * t12 + t3 * t6 * t9 * t10 * t13
-        - t3 * t6 * t8 * t12;
-    let t469 = t59 * t468;
-    let t470 = t68
-        * (t0 * t2 * t6 * t9 * t10 * t13 - t0 * t2 * t6 * t8 * t12
-            - t0 * t3 * t7 * t9 * t10 * t13 + t0 * t3 * t7 * t8 * t12 + t1 * t9 * t12
-            + t1 * t8 * t10 * t13)
-        + t79
-            * (t1 * t2 * t6 * t9 * t10 * t13 - t0 * t9 * t12 - t0 * t8 * t10 * t13
-                - t1 * t2 * t6 * t8 * t12 - t1 * t3 * t7 * t9 * t10 * t13
-                + t1 * t3 * t7 * t8 * t12) + t469;
-    let t471 = t259 * t468 + t145 * t456 - t258 * t454 - t97 * t470;
-    let t472 = -t2 * t7 * t9 * t10 * t12 - t2 * t7 * t8 * t13 - t3 * t6 * t9 * t10 * t12
-        - t3 * t6 * t8 * t13;
-    let t473 = t59 * t472;
-    let t474 = t68
-        * (t0 * t3 * t7 * t9 * t10 * t12 - t0 * t2 * t6 * t9 * t10 * t12
-            - t0 * t2 * t6 * t8 * t13 + t0 * t3 * t7 * t8 * t13 + t1 * t9 * t13
-            - t1 * t8 * t10 * t12)
-        + t79
-            * (t0 * t8 * t10 * t12 - t0 * t9 * t13 - t1 * t2 * t6 * t9 * t10 * t12
-                - t1 * t2 * t6 * t8 * t13 + t1 * t3 * t7 * t9 * t10 * t12
-                + t1 * t3 * t7 * t8 * t13) + t473;
-    let t475 = t256 * t454 + t97 * t474 - t259 * t472 - t138 * t456;
-    let t476 = t258 * t472 + t138 * t470 - t256 * t468 - t145 * t474;
-    let t477 = p.m6 * (2.0 * t262 * t471 + 2.0 * t263 * t475 + 2.0 * t264 * t476);
-    let t478 = p.i6xx * t138 * t472;
-    let t479 = p.i6yy * t145 * t468;
-    let t480 = p.i6zz * t97 * t454;
-    let t481 = t90 - t87 - t88 - t89;
-    let t482 = t59 * t481;
-    let t483 = t68 * (t98 - t99 + t100 + t101 + t102) + t79 * t307 + t482;
-    let t484 = t92 * t483 - t219 * t481;
-    let t485 = t218 * t481 - t91 * t483;
-    let t486 = t225 - t224;
-    let t487 = p.m5 * (2.0 * t226 * t484 + 2.0 * t227 * t485 + 2.0 * t228 * t486);
-    let t488 = p.i5xx * t91 * t97;
-    let t489 = p.i5zz * t97 * t481;
-    let t490 = t2 * t7 * t8 * t11 * t13 - t2 * t6 * t10 * t13 + t3 * t6 * t8 * t11 * t13
-        + t3 * t7 * t10 * t13;
-    let t491 = t59 * t490;
-    let t492 = t68
-        * (t0 * t2 * t6 * t8 * t11 * t13 + t0 * t2 * t7 * t10 * t13
-            + t0 * t3 * t6 * t10 * t13 - t0 * t3 * t7 * t8 * t11 * t13
-            - t1 * t9 * t11 * t13)
-        + t79
-            * (t0 * t9 * t11 * t13 + t1 * t2 * t6 * t8 * t11 * t13
-                + t1 * t2 * t7 * t10 * t13 + t1 * t3 * t6 * t10 * t13
-                - t1 * t3 * t7 * t8 * t11 * t13) + t491;
-    let t493 = t259 * t490 + t145 * t483 - t258 * t481 - t97 * t492;
-    let t494 = t2 * t6 * t10 * t12 - t2 * t7 * t8 * t11 * t12 - t3 * t6 * t8 * t11 * t12
-        - t3 * t7 * t10 * t12;
-    let t495 = t59 * t494;
-    let t496 = t68
-        * (t0 * t3 * t7 * t8 * t11 * t12 - t0 * t2 * t6 * t8 * t11 * t12
-            - t0 * t2 * t7 * t10 * t12 - t0 * t3 * t6 * t10 * t12 + t1 * t9 * t11 * t12)
-        + t79
-            * (t1 * t3 * t7 * t8 * t11 * t12 - t0 * t9 * t11 * t12
-                - t1 * t2 * t6 * t8 * t11 * t12 - t1 * t2 * t7 * t10 * t12
-                - t1 * t3 * t6 * t10 * t12) + t495;
-    let t497 = t256 * t481 + t97 * t496 - t259 * t494 - t138 * t483;
-    let t498 = t258 * t494 + t138 * t492 - t256 * t490 - t145 * t496;
-    let t499 = p.m6 * (2.0 * t262 * t493 + 2.0 * t263 * t497 + 2.0 * t264 * t498);
-    let t500 = p.i6xx * t138 * t494;
-    let t501 = p.i6yy * t145 * t490;
-    let t502 = p.i6zz * t97 * t481;
-    let t503 = t134 - t132 - t133 - t135 + t136 + t137;
-    let t504 = t59 * t503;
-    let t505 = t68 * (t147 - t146 + t148 + t149 + t150 - t151 + t152 + t153) + t79 * t313
-        + t504;
-    let t506 = t259 * t503 - t97 * t505;
-    let t507 = t261 - t260;
-    let t508 = t138 * t505 - t256 * t503;
-    let t509 = p.m6 * (2.0 * t262 * t506 + 2.0 * t263 * t507 + 2.0 * t264 * t508);
-    let t510 = p.i6xx * t138 * t145;
-    let t511 = p.i6yy * t145 * t503;
-    let t512 = t190 * t194;
-    let t513 = t193 * t329;
-    let t514 = p.i4xx * t9 * t44;
-    let t515 = p.i4zz * t8 * t47;
-    let t516 = t58 - t5 - t23 - t24 - t57;
-    let t517 = t50 * (t94 - t93 + t95 + t96);
-    let t518 = t372 + t373 + t86 * t516 + t517;
-    let t519 = t50 * t481;
-    let t520 = t384 + t385 + t84 * t516 + t519;
-    let t521 = t9 * t11 * t520 + t9 * t10 * t518;
-    let t522 = p.i5xx * t9 * t10 * t84;
-    let t523 = p.i5yy * t8 * t85;
-    let t524 = p.i5zz * t9 * t11 * t86;
-    let t525 = t50 * (t139 + t140 + t141 + t142 + t143 - t144);
-    let t526 = t400 + t401 + t131 * t516 + t525;
-    let t527 = t123 * t518 - t9 * t11 * t526;
-    let t528 = t50 * t503;
-    let t529 = t407 + t408 + t130 * t516 + t528;
-    let t530 = t9 * t11 * t529 - t122 * t518;
-    let t531 = t122 * t526 - t123 * t529;
-    let t532 = p.i6xx * t122 * t130;
-    let t533 = p.i6yy * t123 * t131;
-    let t534 = p.i6zz * t9 * t11 * t86;
-    let t535 = p.m3 * (t512 + t513 + p.a2 * t6 * t188 - p.a2 * t7 * t190);
-    let t536 = p.m4
-        * (t206 * t425 + p.a2 * t6 * t8 * t199 - p.a2 * t7 * t200 + t192 * t427
-            + t210 * t428 + p.a2 * t6 * t9 * t203);
-    let t537 = t58 - t23 - t24 - t57;
-    let t538 = t373 + t430 + t517 + t86 * t537;
-    let t539 = -t8 * t538 - p.a2 * t7 * t9 * t9 * t11;
-    let t540 = t385 + t434 + t519 + t84 * t537;
-    let t541 = t9 * t11 * t540 + t9 * t10 * t538;
-    let t542 = t8 * t540 - p.a2 * t7 * t9 * t9 * t10;
-    let t543 = p.m5
-        * (t237 * t433 + t226 * t539 + t238 * t436 + t227 * t541 + t240 * t437
-            + t228 * t542);
-    let t544 = t401 + t439 + t525 + t131 * t537;
-    let t545 = t123 * t538 - t9 * t11 * t544;
-    let t546 = t408 + t442 + t528 + t130 * t537;
-    let t547 = t9 * t11 * t546 - t122 * t538;
-    let t548 = t122 * t544 - t123 * t546;
-    let t549 = p.m6
-        * (t270 * t441 + t262 * t545 + t271 * t444 + t263 * t547 + t272 * t445
-            + t264 * t548);
-    let t550 = t208 - t207 + t209;
-    let t551 = p.m4
-        * (t206 * t447 + t199 * t550 + t192 * t448 + t210 * t449 + t203 * t206);
-    let t552 = p.i4xx * t8 * t53;
-    let t553 = p.i4xx * t9 * t92;
-    let t554 = p.i4zz * t9 * t56;
-    let t555 = p.i4zz * t8 * t53;
-    let t556 = t455 + t50 * (t2 * t6 * t9 * t11 - t3 * t7 * t9 * t11) + p.d3 * t8 * t11;
-    let t557 = p.d3 * t9 - p.a2 * t6 * t8 - p.a3 * t8;
-    let t558 = t9 * t234 - t8 * t556 - t8 * t11 * t231 - t9 * t11 * t557;
-    let t559 = t460 + t50 * (t3 * t7 * t9 * t10 - t2 * t6 * t9 * t10) - p.d3 * t8 * t10;
-    let t560 = t8 * t11 * t230 + t9 * t11 * t559 + t8 * t10 * t234 + t9 * t10 * t556;
-    let t561 = t8 * t559 - t8 * t10 * t231 - t9 * t10 * t557 - t9 * t230;
-    let t562 = p.m5
-        * (t237 * t458 + t226 * t558 + t238 * t462 + t227 * t560 + t240 * t463
-            + t228 * t561);
-    let t563 = p.i5xx * t8 * t10 * t91;
-    let t564 = p.i5xx * t9 * t10 * t459;
-    let t565 = p.i5yy * t9 * t92;
-    let t566 = p.i5yy * t8 * t453;
-    let t567 = p.i5zz * t8 * t11 * t97;
-    let t568 = p.i5zz * t9 * t11 * t454;
-    let t569 = t8 * t10 * t13 + t9 * t12;
-    let t570 = t469
-        + t50
-            * (t2 * t6 * t9 * t10 * t13 - t2 * t6 * t8 * t12 - t3 * t7 * t9 * t10 * t13
-                + t3 * t7 * t8 * t12) + p.d3 * t569;
-    let t571 = t267 * t569 + t123 * t556 - t8 * t11 * t266 - t9 * t11 * t570;
-    let t572 = t9 * t13 - t8 * t10 * t12;
-    let t573 = t473
-        + t50
-            * (t3 * t7 * t9 * t10 * t12 - t2 * t6 * t9 * t10 * t12 - t2 * t6 * t8 * t13
-                + t3 * t7 * t8 * t13) + p.d3 * t572;
-    let t574 = t8 * t11 * t265 + t9 * t11 * t573 - t267 * t572 - t122 * t556;
-    let t575 = t266 * t572 + t122 * t570 - t265 * t569 - t123 * t573;
-    let t576 = p.m6
-        * (t270 * t471 + t262 * t571 + t271 * t475 + t263 * t574 + t272 * t476
-            + t264 * t575);
-    let t577 = p.i6xx * t138 * t572;
-    let t578 = p.i6xx * t122 * t472;
-    let t579 = p.i6yy * t145 * t569;
-    let t580 = p.i6yy * t123 * t468;
-    let t581 = p.i6zz * t8 * t11 * t97;
-    let t582 = p.i6zz * t9 * t11 * t454;
-    let t583 = t229 + t482 + t50 * (t81 - t80 + t82 + t83);
-    let t584 = -t239 - t8 * t583;
-    let t585 = t9 * t10 * t230 + t9 * t10 * t583;
-    let t586 = t235 + t236;
-    let t587 = p.m5
-        * (t237 * t484 + t226 * t584 + t238 * t485 + t227 * t585 + t240 * t486
-            + t228 * t586);
-    let t588 = p.i5xx * t9 * t11 * t91;
-    let t589 = p.i5xx * t9 * t10 * t97;
-    let t590 = p.i5zz * t9 * t10 * t97;
-    let t591 = p.i5zz * t9 * t11 * t481;
-    let t592 = t491
-        + t50
-            * (t2 * t6 * t8 * t11 * t13 + t2 * t7 * t10 * t13 + t3 * t6 * t10 * t13
-                - t3 * t7 * t8 * t11 * t13) - p.d3 * t9 * t11 * t13;
-    let t593 = t123 * t583 - t9 * t11 * t13 * t267 - t9 * t10 * t266 - t9 * t11 * t592;
-    let t594 = t495
-        + t50
-            * (t3 * t7 * t8 * t11 * t12 - t2 * t6 * t8 * t11 * t12 - t2 * t7 * t10 * t12
-                - t3 * t6 * t10 * t12) + p.d3 * t9 * t11 * t12;
-    let t595 = t9 * t10 * t265 + t9 * t11 * t594 - t9 * t11 * t12 * t267 - t122 * t583;
-    let t596 = t9 * t11 * t12 * t266 + t122 * t592 + t9 * t11 * t13 * t265 - t123 * t594;
-    let t597 = p.m6
-        * (t270 * t493 + t262 * t593 + t271 * t497 + t263 * t595 + t272 * t498
-            + t264 * t596);
-    let t598 = p.i6xx * t9 * t11 * t12 * t138;
-    let t599 = p.i6xx * t122 * t494;
-    let t600 = p.i6yy * t9 * t11 * t13 * t145;
-    let t601 = p.i6yy * t123 * t490;
-    let t602 = p.i6zz * t9 * t10 * t97;
-    let t603 = p.i6zz * t9 * t11 * t481;
-    let t604 = t504 + t50 * (t125 - t124 + t126 + t127 + t128 - t129) + p.d3 * t121;
-    let t605 = t121 * t267 - t9 * t11 * t604;
-    let t606 = t269 - t268;
-    let t607 = t122 * t604 - t121 * t265;
-    let t608 = p.m6
-        * (t270 * t506 + t262 * t605 + t271 * t507 + t263 * t606 + t272 * t508
-            + t264 * t607);
-    let t609 = p.i6xx * t123 * t138;
-    let t610 = p.i6xx * t122 * t145;
-    let t611 = p.i6yy * t121 * t145;
-    let t612 = p.i6yy * t123 * t503;
-    let t613 = p.m3 * (t195 * t329 - p.r3z * t190);
-    let t614 = p.m4 * (t211 * t354 + p.a3 * t361 + t212 * t364);
-    let t615 = p.m5 * (t243 * t380 + p.d4 * t9 * t388 + t244 * t391);
-    let t616 = p.m6 * (t278 * t403 + t279 * t411 + t244 * t414);
-    let t617 = t208 + t209;
-    let t618 = p.m4
-        * (t211 * t447 + t199 * t617 + p.a3 * t448 + t212 * t449 + t203 * t211);
-    let t619 = p.m5
-        * (t243 * t458 + p.d4 * t9 * t10 * t226 + p.d4 * t8 * t227 + p.d4 * t9 * t462
-            + t244 * t463 - p.d4 * t9 * t11 * t228);
-    let t620 = p.d4 * t9 * t10 * t12 + p.d4 * t8 * t13 + p.r6z * t9 * t12
-        + p.r6z * t8 * t10 * t13;
-    let t621 = p.d4 * t8 * t12 - p.d4 * t9 * t10 * t13 - p.r6z * t9 * t13
-        + p.r6z * t8 * t10 * t12;
-    let t622 = p.m6
-        * (t278 * t471 + t262 * t620 + t279 * t475 + t263 * t621 - p.d4 * t9 * t11 * t264
-            + t244 * t476);
-    let t623 = t242 - t241;
-    let t624 = p.m5
-        * (t243 * t484 + t226 * t244 + p.d4 * t9 * t485 + t244 * t486 + t228 * t623);
-    let t625 = p.a3 * t10 * t12 + p.d4 * t8 * t11 * t12 - p.r6z * t9 * t11 * t13;
-    let t626 = -p.a3 * t10 * t13 - p.d4 * t8 * t11 * t13 - p.r6z * t9 * t11 * t12;
-    let t627 = p.m6
-        * (t278 * t493 + t262 * t625 + t279 * t497 + t263 * t626 + t264 * t623
-            + t244 * t498);
-    let t628 = t274 - t273 - t275 + t276 - t277;
-    let t629 = p.m6
-        * (t278 * t506 + t262 * t279 + t279 * t507 + t263 * t628 + t244 * t508);
-    let t630 = p.i4yy * t19;
-    let t631 = p.i5xx * t11 * t84;
-    let t632 = p.i5zz * t10 * t86;
-    let t633 = p.m6 * (-p.r6z * t11 * t13 * t403 - p.r6z * t11 * t12 * t411);
-    let t634 = p.i6xx * t11 * t12 * t130;
-    let t635 = p.i6yy * t11 * t13 * t131;
-    let t636 = p.i6zz * t10 * t86;
-    let t637 = p.m6 * (-p.r6z * t11 * t13 * t441 - p.r6z * t11 * t12 * t444);
-    let t638 = p.i5xx * t10 * t91;
-    let t639 = p.i5xx * t11 * t97;
-    let t640 = p.i5zz * t11 * t97;
-    let t641 = p.i5zz * t10 * t481;
-    let t642 = p.m6
-        * (-p.r6z * t10 * t13 * t262 - p.r6z * t11 * t13 * t493
-            - p.r6z * t10 * t12 * t263 - p.r6z * t11 * t12 * t497);
-    let t643 = p.i6xx * t10 * t12 * t138;
-    let t644 = p.i6xx * t11 * t12 * t494;
-    let t645 = p.i6yy * t10 * t13 * t145;
-    let t646 = p.i6yy * t11 * t13 * t490;
-    let t647 = p.i6zz * t11 * t97;
-    let t648 = p.i6zz * t10 * t481;
-    let t649 = p.m6
-        * (p.r6z * t11 * t13 * t263 - p.r6z * t11 * t12 * t262 - p.r6z * t11 * t13 * t506
-            - p.r6z * t11 * t12 * t507);
-    let t650 = p.i6xx * t11 * t13 * t138;
-    let t651 = p.i6xx * t11 * t12 * t145;
-    let t652 = p.i6yy * t11 * t12 * t145;
-    let t653 = p.i6yy * t11 * t13 * t503;
-    let t654 = p.i5yy * t85;
-    let t655 = p.m6 * (p.r6z * t13 * t411 - p.r6z * t12 * t403);
-    let t656 = p.i6xx * t13 * t130;
-    let t657 = p.i6yy * t12 * t131;
-    let t658 = p.m6 * (p.r6z * t13 * t444 - p.r6z * t12 * t441);
-    let t659 = p.i5yy * t453;
-    let t660 = p.m6 * (p.r6z * t13 * t475 - p.r6z * t12 * t471);
-    let t661 = p.i6xx * t13 * t472;
-    let t662 = p.i6yy * t12 * t468;
-    let t663 = p.m6
-        * (p.r6z * t13 * t262 - p.r6z * t12 * t506 + p.r6z * t12 * t263
-            + p.r6z * t13 * t507);
-    let t664 = p.i6xx * t12 * t138;
-    let t665 = p.i6xx * t13 * t145;
-    let t666 = p.i6yy * t13 * t145;
-    let t667 = p.i6yy * t12 * t503;
-    let t668 = p.i6zz * t3 * t6 * t10;
-    let t669 = p.i6zz * t3 * t7 * t8 * t11;
-    let t670 = p.i6zz * t2 * t6 * t8 * t11;
-    let t671 = p.i6zz * t2 * t7 * t10;
-    let t672 = p.i6zz * t2 * t7 * t9 * t11;
-    let t673 = p.i6zz * t3 * t6 * t9 * t11;
-    let t674 = p.i6zz * t2 * t6 * t11;
-    let t675 = p.i6zz * t2 * t7 * t8 * t10;
-    let t676 = p.i6zz * t3 * t6 * t8 * t10;
-    let t677 = p.i6zz * t3 * t7 * t11;
-    let t678 = p.m3 * (2.0 * p.a2 * t6 * t194 - 2.0 * p.a2 * t7 * t193);
-    let t679 = p.m4
-        * (2.0 * p.a2 * t6 * t8 * t206 - 2.0 * p.a2 * t7 * t192
-            + 2.0 * p.a2 * t6 * t9 * t210);
-    let t680 = p.m5 * (2.0 * t237 * t539 + 2.0 * t238 * t541 + 2.0 * t240 * t542);
-    let t681 = p.m6 * (2.0 * t270 * t545 + 2.0 * t271 * t547 + 2.0 * t272 * t548);
-    let t682 = p.m4 * (2.0 * t206 * t550 + 2.0 * t206 * t210);
-    let t683 = p.i4xx * t8 * t9;
-    let t684 = p.i4zz * t8 * t9;
-    let t685 = p.m5 * (2.0 * t237 * t558 + 2.0 * t238 * t560 + 2.0 * t240 * t561);
-    let t686 = p.i5xx * t8 * t9 * t10 * t10;
-    let t687 = p.i5yy * t8 * t9;
-    let t688 = p.i5zz * t8 * t9 * t11 * t11;
-    let t689 = p.m6 * (2.0 * t270 * t571 + 2.0 * t271 * t574 + 2.0 * t272 * t575);
-    let t690 = p.i6xx * t122 * t572;
-    let t691 = p.i6yy * t123 * t569;
-    let t692 = p.i6zz * t8 * t9 * t11 * t11;
-    let t693 = p.m5 * (2.0 * t237 * t584 + 2.0 * t238 * t585 + 2.0 * t240 * t586);
-    let t694 = p.i5xx * t9 * t9 * t10 * t11;
-    let t695 = p.i5zz * t9 * t9 * t10 * t11;
-    let t696 = p.m6 * (2.0 * t270 * t593 + 2.0 * t271 * t595 + 2.0 * t272 * t596);
-    let t697 = p.i6xx * t9 * t11 * t12 * t122;
-    let t698 = p.i6yy * t9 * t11 * t13 * t123;
-    let t699 = p.i6zz * t9 * t9 * t10 * t11;
-    let t700 = p.m6 * (2.0 * t270 * t605 + 2.0 * t271 * t606 + 2.0 * t272 * t607);
-    let t701 = p.i6xx * t122 * t123;
-    let t702 = p.i6yy * t121 * t123;
-    let t703 = p.m4 * (t211 * t550 + t206 * t617 + t206 * t212 + t210 * t211);
-    let t704 = p.m5
-        * (t243 * t558 + p.d4 * t9 * t10 * t237 + p.d4 * t8 * t238 + p.d4 * t9 * t560
-            + t244 * t561 - p.d4 * t9 * t11 * t240);
-    let t705 = p.m6
-        * (t278 * t571 + t270 * t620 + t279 * t574 + t271 * t621 - p.d4 * t9 * t11 * t272
-            + t244 * t575);
-    let t706 = p.m5
-        * (t243 * t584 + t237 * t244 + p.d4 * t9 * t585 + t244 * t586 + t240 * t623);
-    let t707 = p.m6
-        * (t278 * t593 + t270 * t625 + t279 * t595 + t271 * t626 + t272 * t623
-            + t244 * t596);
-    let t708 = p.m6
-        * (t278 * t605 + t270 * t279 + t279 * t606 + t271 * t628 + t244 * t607);
-    let t709 = p.m6 * (-p.r6z * t11 * t13 * t545 - p.r6z * t11 * t12 * t547);
-    let t710 = p.i5xx * t8 * t10 * t11;
-    let t711 = p.i5zz * t8 * t10 * t11;
-    let t712 = p.i6zz * t8 * t10 * t11;
-    let t713 = p.i5xx * t9 * t11 * t11;
-    let t714 = p.i5xx * t9 * t10 * t10;
-    let t715 = p.i5zz * t9 * t11 * t11;
-    let t716 = p.i5zz * t9 * t10 * t10;
-    let t717 = p.m6
-        * (-p.r6z * t10 * t13 * t270 - p.r6z * t11 * t13 * t593
-            - p.r6z * t10 * t12 * t271 - p.r6z * t11 * t12 * t595);
-    let t718 = p.i6xx * t10 * t12 * t122;
-    let t719 = p.i6xx * t9 * t11 * t11 * t12 * t12;
-    let t720 = p.i6yy * t10 * t13 * t123;
-    let t721 = p.i6yy * t9 * t11 * t11 * t13 * t13;
-    let t722 = p.i6zz * t9 * t11 * t11;
-    let t723 = p.i6zz * t9 * t10 * t10;
-    let t724 = p.m6
-        * (p.r6z * t11 * t13 * t271 - p.r6z * t11 * t12 * t270 - p.r6z * t11 * t13 * t605
-            - p.r6z * t11 * t12 * t606);
-    let t725 = p.i6xx * t11 * t13 * t122;
-    let t726 = p.i6xx * t11 * t12 * t123;
-    let t727 = p.i6yy * t11 * t12 * t123;
-    let t728 = p.i6yy * t11 * t13 * t121;
-    let t729 = p.m6 * (p.r6z * t13 * t547 - p.r6z * t12 * t545);
-    let t730 = p.i5yy * t9;
-    let t731 = p.m6 * (p.r6z * t13 * t574 - p.r6z * t12 * t571);
-    let t732 = p.i6xx * t13 * t572;
-    let t733 = p.i6yy * t12 * t569;
-    let t734 = p.i6xx * t9 * t11 * t12 * t13;
-    let t735 = p.i6yy * t9 * t11 * t12 * t13;
-    let t736 = p.m6
-        * (p.r6z * t13 * t270 - p.r6z * t12 * t605 + p.r6z * t12 * t271
-            + p.r6z * t13 * t606);
-    let t737 = p.i6xx * t12 * t122;
-    let t738 = p.i6xx * t13 * t123;
-    let t739 = p.i6yy * t13 * t123;
-    let t740 = p.i6yy * t12 * t121;
-    let t741 = p.i6zz * t8 * t11;
-    let t742 = p.i6zz * t9 * t10;
-    let t743 = p.m4 * (2.0 * t211 * t617 + 2.0 * t211 * t212);
-    let t744 = p.d4 * t9 * t11 * t244;
-    let t745 = p.m5
-        * (2.0 * p.d4 * t9 * t10 * t243 + 2.0 * p.d4 * p.d4 * t8 * t9 - 2.0 * t744);
-    let t746 = p.m6 * (2.0 * t278 * t620 - 2.0 * t744 + 2.0 * t279 * t621);
-    let t747 = t244 * t623;
-    let t748 = p.m5 * (2.0 * t243 * t244 + 2.0 * t747);
-    let t749 = p.m6 * (2.0 * t747 + 2.0 * t278 * t625 + 2.0 * t279 * t626);
-    let t750 = p.m6 * (2.0 * t278 * t279 + 2.0 * t279 * t628);
-    let t751 = p.d4 * p.m6 * p.r6z * t8 * t11;
-    let t752 = p.m6 * p.r6z * p.r6z * t9 * t11 * t11;
-    let t753 = p.m6 * p.r6z * p.r6z * t9 * t10 * t10;
-    let t754 = p.i6xx * t8 * t10 * t12 * t13;
-    let t755 = p.i6xx * t9 * t11 * t11;
-    let t756 = p.i6xx * t9 * t10 * t10;
-    let t757 = p.i6xx * t9 * t11 * t11 * t13 * t13;
-    let t758 = p.i6xx * t9 * t10 * t10 * t13 * t13;
-    let t759 = p.i6yy * t8 * t10 * t12 * t13;
-    let t760 = p.i6yy * t9 * t10 * t10 * t13 * t13;
-    let t761 = p.i6xx * t8 * t11 * t13 * t13;
-    let t762 = p.i6xx * t8 * t11 * t12 * t12;
-    let t763 = p.i6xx * t9 * t10 * t11 * t12 * t13;
-    let t764 = p.i6yy * t8 * t11 * t13 * t13;
-    let t765 = p.i6yy * t8 * t11 * t12 * t12;
-    let t766 = p.i6yy * t9 * t10 * t11 * t12 * t13;
-    let t767 = p.m6 * p.r6z * p.r6z * t9;
-    let t768 = p.i6xx * t9 * t13 * t13;
-    let t769 = p.i6yy * t9;
-    let t770 = p.i6yy * t9 * t13 * t13;
-    let t771 = p.i6xx * t8 * t12 * t13;
-    let t772 = p.i6xx * t9 * t10 * t13 * t13;
-    let t773 = p.i6xx * t9 * t10 * t12 * t12;
-    let t774 = p.i6yy * t8 * t12 * t13;
-    let t775 = p.i6yy * t9 * t10 * t13 * t13;
-    let t776 = p.i6yy * t9 * t10 * t12 * t12;
-    let t777 = p.i5xx * t10 * t11;
-    let t778 = p.i6yy * t10 * t11 * t13 * t13;
-    let t779 = p.m6 * p.r6z * p.r6z * t10 * t11;
-    let t780 = p.i5zz * t10 * t11;
-    let t781 = p.i6xx * t10 * t11;
-    let t782 = p.i6xx * t10 * t11 * t13 * t13;
-    let t783 = p.i6zz * t10 * t11;
-    let t784 = p.i6yy * t11 * t11 * t12 * t13;
-    let t785 = p.i6xx * t11 * t11 * t12 * t13;
-    let t786 = p.i6xx * t11 * t13 * t13;
-    let t787 = p.i6xx * t11 * t12 * t12;
-    let t788 = p.i6yy * t11 * t13 * t13;
-    let t789 = p.i6yy * t11 * t12 * t12;
-    let t790 = p.i6zz * t11;
-    let t791 = p.i6xx * t12 * t13;
-    let t792 = p.i6yy * t12 * t13;
-    let t793 = t317 + t318 - t319 + 0.5 * t331 + t332 + t333 + 0.5 * t365 + t366 + t367
-        + t368 + 0.5 * t392 + t393 + t394 + t395 + 0.5 * t415 + t416 + t417 + t418;
-    let t794 = t332 + t333 + t366 + t367 + t368 + t393 + t394 + t395 + t416 + t417 + t418
-        + 0.5 * t419 + 0.5 * t429 + 0.5 * t438 + 0.5 * t446;
-    let t795 = 0.5 * t450 + t451 + t452 + 0.5 * t464 + t465 + t466 + t467 + 0.5 * t477
-        + t478 + t479 + t480;
-    let t796 = 0.5 * t487 + t488 + t489 + 0.5 * t499 + t500 + t501 + t502;
-    let t797 = 0.5 * t509 + t510 + t511;
-    let t798 = t515 - t514 - t522 - t523 + t524 + t532 + t533 + t534 + 0.5 * t535
-        + 0.5 * t536 + 0.5 * t543 + 0.5 * t549 + 0.5 * t613 + 0.5 * t614 + 0.5 * t615
-        + 0.5 * t616;
-    let t799 = 0.5 * t551 - 0.5 * t552 - 0.5 * t553 - 0.5 * t554 + 0.5 * t555
-        + 0.5 * t562 - 0.5 * t563 - 0.5 * t564 + 0.5 * t565 - 0.5 * t566 + 0.5 * t567
-        + 0.5 * t568 + 0.5 * t576 + 0.5 * t577 + 0.5 * t578 + 0.5 * t579 + 0.5 * t580
-        + 0.5 * t581 + 0.5 * t582 + 0.5 * t630 + 0.5 * t631 + 0.5 * t632 + 0.5 * t633
-        + 0.5 * t634 - 0.5 * t635 + 0.5 * t636;
-    let t800 = 0.5 * t587 + 0.5 * t588 - 0.5 * t589 + 0.5 * t590 + 0.5 * t591
-        + 0.5 * t597 + 0.5 * t598 + 0.5 * t599 - 0.5 * t600 + 0.5 * t601 + 0.5 * t602
-        + 0.5 * t603 - 0.5 * t654 + 0.5 * t655 - 0.5 * t656 - 0.5 * t657;
-    let t801 = 0.5 * t608 + 0.5 * t609 + 0.5 * t610 + 0.5 * t611 + 0.5 * t612
-        - 0.5 * t668 + 0.5 * t669 - 0.5 * t670 - 0.5 * t671;
-    let t802 = 0.5 * t555 - 0.5 * t552 - 0.5 * t553 - 0.5 * t554 - 0.5 * t563
-        - 0.5 * t564 + 0.5 * t565 - 0.5 * t566 + 0.5 * t567 + 0.5 * t568 + 0.5 * t577
-        + 0.5 * t578 + 0.5 * t579 + 0.5 * t580 + 0.5 * t581 + 0.5 * t582 + 0.5 * t618
-        + 0.5 * t619 + 0.5 * t622 + 0.5 * t630 + 0.5 * t631 + 0.5 * t632 + 0.5 * t634
-        - 0.5 * t635 + 0.5 * t636 + 0.5 * t637;
-    let t803 = 0.5 * t588 - 0.5 * t589 + 0.5 * t590 + 0.5 * t591 + 0.5 * t598
-        + 0.5 * t599 - 0.5 * t600 + 0.5 * t601 + 0.5 * t602 + 0.5 * t603 + 0.5 * t624
-        + 0.5 * t627 - 0.5 * t654 - 0.5 * t656 - 0.5 * t657 + 0.5 * t658;
-    let t804 = 0.5 * t609 + 0.5 * t610 + 0.5 * t611 + 0.5 * t612 + 0.5 * t629
-        - 0.5 * t668 + 0.5 * t669 - 0.5 * t670 - 0.5 * t671;
-    let t805 = 0.5 * t638 + 0.5 * t639 - 0.5 * t640 + 0.5 * t641 + 0.5 * t642
-        + 0.5 * t643 + 0.5 * t644 - 0.5 * t645 - 0.5 * t646 - 0.5 * t647 + 0.5 * t648
-        - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662;
-    let t806 = 0.5 * t649 - 0.5 * t650 + 0.5 * t651 - 0.5 * t652 - 0.5 * t653
-        + 0.5 * t672 + 0.5 * t673;
-    let t807 = 0.5 * t663 - 0.5 * t664 - 0.5 * t665 + 0.5 * t666 - 0.5 * t667
-        - 0.5 * t674 - 0.5 * t675 - 0.5 * t676 + 0.5 * t677;
-    let t808 = 0.5 * t535 + 0.5 * t536 + 0.5 * t543 + 0.5 * t549 - 0.5 * t613
-        - 0.5 * t614 - 0.5 * t615 - 0.5 * t616;
-    let t809 = 0.5 * t551 - 0.5 * t552 - 0.5 * t553 - 0.5 * t554 + 0.5 * t555
-        + 0.5 * t562 - 0.5 * t563 - 0.5 * t564 + 0.5 * t565 - 0.5 * t566 + 0.5 * t567
-        + 0.5 * t568 + 0.5 * t576 + 0.5 * t577 + 0.5 * t578 + 0.5 * t579 + 0.5 * t580
-        + 0.5 * t581 + 0.5 * t582 - 0.5 * t630 - 0.5 * t631 - 0.5 * t632 - 0.5 * t633
-        - 0.5 * t634 + 0.5 * t635 - 0.5 * t636;
-    let t810 = 0.5 * t587 + 0.5 * t588 - 0.5 * t589 + 0.5 * t590 + 0.5 * t591
-        + 0.5 * t597 + 0.5 * t598 + 0.5 * t599 - 0.5 * t600 + 0.5 * t601 + 0.5 * t602
-        + 0.5 * t603 + 0.5 * t654 - 0.5 * t655 + 0.5 * t656 + 0.5 * t657;
-    let t811 = 0.5 * t608 + 0.5 * t609 + 0.5 * t610 + 0.5 * t611 + 0.5 * t612
-        + 0.5 * t668 - 0.5 * t669 + 0.5 * t670 + 0.5 * t671;
-    let t812 = 0.5 * t678 + 0.5 * t679 + 0.5 * t680 + 0.5 * t681;
-    let t813 = 0.5 * t682 + t683 - t684 + 0.5 * t685 + t686 - t687 + t688 + 0.5 * t689
-        + t690 + t691 + t692;
-    let t814 = 0.5 * t693 - t694 + t695 + 0.5 * t696 + t697 - t698 + t699;
-    let t815 = 0.5 * t700 + t701 + t702;
-    let t816 = t683 - t684 + t686 - t687 + t688 + t690 + t691 + t692 + 0.5 * t703
-        + 0.5 * t704 + 0.5 * t705 + 0.5 * t709;
-    let t817 = t695 - t694 + t697 - t698 + t699 + 0.5 * t706 + 0.5 * t707 + 0.5 * t729;
-    let t818 = t701 + t702 + 0.5 * t708;
-    let t819 = dq6 * t818;
-    let t820 = 0.5 * t713 - 0.5 * t714 - 0.5 * t715 + 0.5 * t716 + 0.5 * t717
-        + 0.5 * t718 + 0.5 * t719 - 0.5 * t720 + 0.5 * t721 - 0.5 * t722 + 0.5 * t723
-        - 0.5 * t730 + 0.5 * t731 - 0.5 * t732 - 0.5 * t733;
-    let t821 = 0.5 * t724 - 0.5 * t725 + 0.5 * t726 - 0.5 * t727 - 0.5 * t728
-        + 0.5 * t741;
-    let t822 = 0.5 * t736 - 0.5 * t737 - 0.5 * t738 + 0.5 * t739 - 0.5 * t740
-        + 0.5 * t742;
-    let t823 = 0.5 * t613 - 0.5 * t535 - 0.5 * t536 - 0.5 * t543 - 0.5 * t549
-        + 0.5 * t614 + 0.5 * t615 + 0.5 * t616;
-    let t824 = 0.5 * t555 - 0.5 * t552 - 0.5 * t553 - 0.5 * t554 - 0.5 * t563
-        - 0.5 * t564 + 0.5 * t565 - 0.5 * t566 + 0.5 * t567 + 0.5 * t568 + 0.5 * t577
-        + 0.5 * t578 + 0.5 * t579 + 0.5 * t580 + 0.5 * t581 + 0.5 * t582 + 0.5 * t618
-        + 0.5 * t619 + 0.5 * t622 - 0.5 * t630 - 0.5 * t631 - 0.5 * t632 - 0.5 * t634
-        + 0.5 * t635 - 0.5 * t636 - 0.5 * t637;
-    let t825 = 0.5 * t588 - 0.5 * t589 + 0.5 * t590 + 0.5 * t591 + 0.5 * t598
-        + 0.5 * t599 - 0.5 * t600 + 0.5 * t601 + 0.5 * t602 + 0.5 * t603 + 0.5 * t624
-        + 0.5 * t627 + 0.5 * t654 + 0.5 * t656 + 0.5 * t657 - 0.5 * t658;
-    let t826 = 0.5 * t609 + 0.5 * t610 + 0.5 * t611 + 0.5 * t612 + 0.5 * t629
-        + 0.5 * t668 - 0.5 * t669 + 0.5 * t670 + 0.5 * t671;
-    let t827 = t683 - t684 + t686 - t687 + t688 + t690 + t691 + t692 + 0.5 * t703
-        + 0.5 * t704 + 0.5 * t705 - 0.5 * t709;
-    let t828 = t695 - t694 + t697 - t698 + t699 + 0.5 * t706 + 0.5 * t707 - 0.5 * t729;
-    let t829 = t683 - t684 + t686 - t687 + t688 + t690 + t691 + t692 + 0.5 * t743
-        + 0.5 * t745 + 0.5 * t746;
-    let t830 = t695 - t694 + t697 - t698 + t699 + 0.5 * t748 + 0.5 * t749;
-    let t831 = t701 + t702 + 0.5 * t750;
-    let t832 = 0.5 * t713 - 0.5 * t714 - 0.5 * t715 + 0.5 * t716 + 0.5 * t721
-        - 0.5 * t722 + 0.5 * t723 - 0.5 * t730 - p.d4 * p.m6 * p.r6z * t9 * t10
-        + 0.5 * t752 - 0.5 * t753 + 0.5 * t755 - 0.5 * t756 - 0.5 * t757 + 0.5 * t758
-        - 0.5 * t760 - 0.5 * t767 - 0.5 * t768 - 0.5 * t769 + 0.5 * t770;
-    let t833 = 0.5 * t741 + 0.5 * t761 - 0.5 * t762 + t763 - 0.5 * t764 + 0.5 * t765
-        - t766;
-    let t834 = 0.5 * t742 + t771 - 0.5 * t772 + 0.5 * t773 - t774 + 0.5 * t775
-        - 0.5 * t776;
-    let t835 = 0.5 * t552 - 0.5 * t551 + 0.5 * t553 + 0.5 * t554 - 0.5 * t555
-        - 0.5 * t562 + 0.5 * t563 + 0.5 * t564 - 0.5 * t565 + 0.5 * t566 - 0.5 * t567
-        - 0.5 * t568 - 0.5 * t576 - 0.5 * t577 - 0.5 * t578 - 0.5 * t579 - 0.5 * t580
-        - 0.5 * t581 - 0.5 * t582 + 0.5 * t630 + 0.5 * t631 + 0.5 * t632 + 0.5 * t633
-        + 0.5 * t634 - 0.5 * t635 + 0.5 * t636;
-    let t836 = 0.5 * t552 + 0.5 * t553 + 0.5 * t554 - 0.5 * t555 + 0.5 * t563
-        + 0.5 * t564 - 0.5 * t565 + 0.5 * t566 - 0.5 * t567 - 0.5 * t568 - 0.5 * t577
-        - 0.5 * t578 - 0.5 * t579 - 0.5 * t580 - 0.5 * t581 - 0.5 * t582 - 0.5 * t618
-        - 0.5 * t619 - 0.5 * t622 + 0.5 * t630 + 0.5 * t631 + 0.5 * t632 + 0.5 * t634
-        - 0.5 * t635 + 0.5 * t636 + 0.5 * t637;
-    let t837 = 0.5 * t638 + 0.5 * t639 - 0.5 * t640 + 0.5 * t641 + 0.5 * t642
-        + 0.5 * t643 + 0.5 * t644 - 0.5 * t645 - 0.5 * t646 - 0.5 * t647 + 0.5 * t648
-        + 0.5 * t659 - 0.5 * t660 + 0.5 * t661 + 0.5 * t662;
-    let t838 = 0.5 * t649 - 0.5 * t650 + 0.5 * t651 - 0.5 * t652 - 0.5 * t653
-        - 0.5 * t672 - 0.5 * t673;
-    let t839 = t684 - t683 - t686 + t687 - t688 - t690 - t691 - t692 - 0.5 * t703
-        - 0.5 * t704 - 0.5 * t705 + 0.5 * t709;
-    let t840 = 0.5 * t713 - 0.5 * t714 - 0.5 * t715 + 0.5 * t716 + 0.5 * t717
-        + 0.5 * t718 + 0.5 * t719 - 0.5 * t720 + 0.5 * t721 - 0.5 * t722 + 0.5 * t723
-        + 0.5 * t730 - 0.5 * t731 + 0.5 * t732 + 0.5 * t733;
-    let t841 = 0.5 * t724 - 0.5 * t725 + 0.5 * t726 - 0.5 * t727 - 0.5 * t728
-        - 0.5 * t741;
-    let t842 = 0.5 * t713 - 0.5 * t714 - 0.5 * t715 + 0.5 * t716 + 0.5 * t721
-        - 0.5 * t722 + 0.5 * t723 + 0.5 * t730 + 0.5 * t752 - 0.5 * t753 - t754
-        + 0.5 * t755 - 0.5 * t756 - 0.5 * t757 + 0.5 * t758 + t759 - 0.5 * t760
-        + 0.5 * t767 + 0.5 * t768 + 0.5 * t769 - 0.5 * t770;
-    let t843 = 0.5 * t761 - 0.5 * t741 - 0.5 * t762 + t763 - 0.5 * t764 + 0.5 * t765
-        - t766;
-    let t844 = t777 + t778 + t779 - t780 + t781 - t782 - t783;
-    let t845 = t784 - t785;
-    let t846 = 0.5 * t786 - 0.5 * t787 - 0.5 * t788 + 0.5 * t789 - 0.5 * t790;
-    let t847 = 0.5 * t589 - 0.5 * t587 - 0.5 * t588 - 0.5 * t590 - 0.5 * t591
-        - 0.5 * t597 - 0.5 * t598 - 0.5 * t599 + 0.5 * t600 - 0.5 * t601 - 0.5 * t602
-        - 0.5 * t603 - 0.5 * t654 + 0.5 * t655 - 0.5 * t656 - 0.5 * t657;
-    let t848 = 0.5 * t589 - 0.5 * t588 - 0.5 * t590 - 0.5 * t591 - 0.5 * t598
-        - 0.5 * t599 + 0.5 * t600 - 0.5 * t601 - 0.5 * t602 - 0.5 * t603 - 0.5 * t624
-        - 0.5 * t627 - 0.5 * t654 - 0.5 * t656 - 0.5 * t657 + 0.5 * t658;
-    let t849 = 0.5 * t640 - 0.5 * t638 - 0.5 * t639 - 0.5 * t641 - 0.5 * t642
-        - 0.5 * t643 - 0.5 * t644 + 0.5 * t645 + 0.5 * t646 + 0.5 * t647 - 0.5 * t648
-        - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662;
-    let t850 = 0.5 * t663 - 0.5 * t664 - 0.5 * t665 + 0.5 * t666 - 0.5 * t667
-        + 0.5 * t674 + 0.5 * t675 + 0.5 * t676 - 0.5 * t677;
-    let t851 = t694 - t695 - t697 + t698 - t699 - 0.5 * t706 - 0.5 * t707 + 0.5 * t729;
-    let t852 = 0.5 * t714 - 0.5 * t713 + 0.5 * t715 - 0.5 * t716 - 0.5 * t717
-        - 0.5 * t718 - 0.5 * t719 + 0.5 * t720 - 0.5 * t721 + 0.5 * t722 - 0.5 * t723
-        - 0.5 * t730 + 0.5 * t731 - 0.5 * t732 - 0.5 * t733;
-    let t853 = 0.5 * t736 - 0.5 * t737 - 0.5 * t738 + 0.5 * t739 - 0.5 * t740
-        - 0.5 * t742;
-    let t854 = 0.5 * t714 - 0.5 * t713 + 0.5 * t715 - 0.5 * t716 - 0.5 * t721
-        + 0.5 * t722 - 0.5 * t723 - 0.5 * t730 - 0.5 * t752 + 0.5 * t753 + t754
-        - 0.5 * t755 + 0.5 * t756 + 0.5 * t757 - 0.5 * t758 - t759 + 0.5 * t760
-        - 0.5 * t767 - 0.5 * t768 - 0.5 * t769 + 0.5 * t770;
-    let t855 = t771 - 0.5 * t742 - 0.5 * t772 + 0.5 * t773 - t774 + 0.5 * t775
-        - 0.5 * t776;
-    let t856 = 0.5 * t786 - 0.5 * t787 - 0.5 * t788 + 0.5 * t789 + 0.5 * t790;
-    let t857 = t791 - t792;
-    let t858 = 0.5 * t669 - 0.5 * t608 - 0.5 * t609 - 0.5 * t610 - 0.5 * t611
-        - 0.5 * t612 - 0.5 * t668 - 0.5 * t670 - 0.5 * t671;
-    let t859 = 0.5 * t669 - 0.5 * t609 - 0.5 * t610 - 0.5 * t611 - 0.5 * t612
-        - 0.5 * t629 - 0.5 * t668 - 0.5 * t670 - 0.5 * t671;
-    let t860 = 0.5 * t650 - 0.5 * t649 - 0.5 * t651 + 0.5 * t652 + 0.5 * t653
-        + 0.5 * t672 + 0.5 * t673;
-    let t861 = 0.5 * t664 - 0.5 * t663 + 0.5 * t665 - 0.5 * t666 + 0.5 * t667
-        - 0.5 * t674 - 0.5 * t675 - 0.5 * t676 + 0.5 * t677;
-    let t862 = -t701 - t702 - 0.5 * t708;
-    let t863 = 0.5 * t725 - 0.5 * t724 - 0.5 * t726 + 0.5 * t727 + 0.5 * t728
-        + 0.5 * t741;
-    let t864 = 0.5 * t737 - 0.5 * t736 + 0.5 * t738 - 0.5 * t739 + 0.5 * t740
-        + 0.5 * t742;
-    let t865 = 0.5 * t741 - 0.5 * t761 + 0.5 * t762 - t763 + 0.5 * t764 - 0.5 * t765
-        + t766;
-    let t866 = 0.5 * t742 - t771 + 0.5 * t772 - 0.5 * t773 + t774 - 0.5 * t775
-        + 0.5 * t776;
-    let t867 = 0.5 * t787 - 0.5 * t786 + 0.5 * t788 - 0.5 * t789 - 0.5 * t790;
-    let t868 = p.r3x * t16;
-    let t869 = p.r3z * t19;
-    let t870 = p.r4y * t19;
-    let t871 = p.r6z * t86;
-    let t872 = p.i1yy
-        + p.m2 * (p.r2z * p.r2z * t2 * t2 + p.r2z * p.r2z * t3 * t3 + t177 * t177)
-        + p.i2xx * t3 * t3 + p.i2yy * t2 * t2
-        + p.m3 * (t188 * t188 + t189 * t189 + t190 * t190) + p.i3xx * t22 * t22
-        + p.i3zz * t16 * t16 + p.m4 * (t199 * t199 + t200 * t200 + t203 * t203)
-        + p.i4xx * t53 * t53 + p.i4yy * t16 * t16 + p.i4zz * t56 * t56
-        + p.m5 * (t226 * t226 + t227 * t227 + t228 * t228) + p.i5xx * t91 * t91
-        + p.i5yy * t92 * t92 + p.i5zz * t97 * t97
-        + p.m6 * (t262 * t262 + t263 * t263 + t264 * t264) + p.i6xx * t138 * t138
-        + p.i6yy * t145 * t145 + p.i6zz * t97 * t97;
-    let t873 = 1.0 / t872;
-    let t874 = p.i2zz + p.i3yy + p.m2 * (p.r2y * p.r2y + t174 * t174)
-        + p.m3 * (t194 * t194 + t193 * t193)
-        + p.m4 * (t206 * t206 + t192 * t192 + t210 * t210) + t215 + t216
-        + p.m5 * (t237 * t237 + t238 * t238 + t240 * t240) + t249 + t250 + t251
-        + p.m6 * (t270 * t270 + t271 * t271 + t272 * t272) + t284 + t285 + t286
-        - t288 * t288 * t872 * t873 * t873;
-    let t875 = 1.0 / t874;
-    let t876 = p.i3yy + p.m3 * (t193 * t195 - p.r3z * t194) + t215 + t216
-        + p.m4 * (t206 * t211 + p.a3 * t192 + t210 * t212) + t249 + t250 + t251
-        + p.m5 * (t237 * t243 + p.d4 * t9 * t238 + t240 * t244) + t284 + t285 + t286
-        + p.m6 * (t270 * t278 + t271 * t279 + t244 * t272)
-        - t288 * t289 * t872 * t873 * t873;
-    let t877 = t253 - t252
-        + p.m6 * (-p.r6z * t11 * t13 * t270 - p.r6z * t11 * t12 * t271)
-        + p.i6xx * t11 * t12 * t122 - p.i6yy * t11 * t13 * t123 + t287
-        - t288 * t290 * t872 * t873 * t873;
-    let t878 = t245 + p.m6 * (p.r6z * t13 * t271 - p.r6z * t12 * t270)
-        - p.i6xx * t13 * t122 - p.i6yy * t12 * t123 - t288 * t291 * t872 * t873 * t873;
-    let t879 = t280 - t288 * t292 * t872 * t873 * t873;
-    let t880 = p.i3yy + p.m3 * (p.r3z * p.r3z + t195 * t195) + t215 + t216
-        + p.m4 * (t211 * t211 + p.a3 * p.a3 + t212 * t212) + t249 + t250 + t251
-        + p.m5 * (t243 * t243 + p.d4 * p.d4 * t9 * t9 + t254) + t284 + t285 + t286
-        + p.m6 * (t254 + t278 * t278 + t279 * t279) - t289 * t289 * t872 * t873 * t873
-        - t874 * t875 * t875 * t876 * t876;
-    let t881 = 1.0 / t880;
-    let t882 = t253 - t252 + t287 - p.d4 * p.m6 * p.r6z * t9 * t11
-        - p.m6 * p.r6z * p.r6z * t9 * t10 * t11 - p.i6xx * t8 * t11 * t12 * t13
-        - p.i6xx * t9 * t10 * t11 + p.i6xx * t9 * t10 * t11 * t13 * t13
-        + p.i6yy * t8 * t11 * t12 * t13 - p.i6yy * t9 * t10 * t11 * t13 * t13
-        - t289 * t290 * t872 * t873 * t873 - t874 * t875 * t875 * t876 * t877;
-    let t883 = t245 - p.a3 * p.m6 * p.r6z * t11 + p.d4 * p.m6 * p.r6z * t8 * t10
-        + p.m6 * p.r6z * p.r6z * t8 + p.i6xx * t8 * t13 * t13
-        + p.i6xx * t9 * t10 * t12 * t13 + p.i6yy * t8 - p.i6yy * t8 * t13 * t13
-        - p.i6yy * t9 * t10 * t12 * t13 - t289 * t291 * t872 * t873 * t873
-        - t874 * t875 * t875 * t876 * t878;
-    let t884 = t280 - t289 * t292 * t872 * t873 * t873
-        - t874 * t875 * t875 * t876 * t879;
-    let t885 = p.i4yy + p.i5zz + p.i6zz + p.i5xx * t11 * t11
-        + p.i6yy * t11 * t11 * t13 * t13 + p.m6 * p.r6z * p.r6z * t11 * t11
-        - p.i5zz * t11 * t11 + p.i6xx * t11 * t11 - p.i6xx * t11 * t11 * t13 * t13
-        - p.i6zz * t11 * t11 - t290 * t290 * t872 * t873 * t873
-        - t874 * t875 * t875 * t877 * t877 - t880 * t881 * t881 * t882 * t882;
-    let t886 = 1.0 / t885;
-    let t887 = p.i6yy * t11 * t12 * t13 - p.i6xx * t11 * t12 * t13
-        - t290 * t291 * t872 * t873 * t873 - t874 * t875 * t875 * t877 * t878
-        - t880 * t881 * t881 * t882 * t883;
-    let t888 = p.i6zz * t10 - t290 * t292 * t872 * t873 * t873
-        - t874 * t875 * t875 * t877 * t879 - t880 * t881 * t881 * t882 * t884;
-    let t889 = p.i5yy + p.i6yy + p.i6xx * t13 * t13 + p.m6 * p.r6z * p.r6z
-        - p.i6yy * t13 * t13 - t291 * t291 * t872 * t873 * t873
-        - t874 * t875 * t875 * t878 * t878 - t880 * t881 * t881 * t883 * t883
-        - t885 * t886 * t886 * t887 * t887;
-    let t890 = 1.0 / t889;
-    let t891 = -t291 * t292 * t872 * t873 * t873 - t874 * t875 * t875 * t878 * t879
-        - t880 * t881 * t881 * t883 * t884 - t885 * t886 * t886 * t887 * t888;
-    let t892 = 1.0
-        / (p.i6zz - t292 * t292 * t872 * t873 * t873 - t874 * t875 * t875 * t879 * t879
-            - t880 * t881 * t881 * t884 * t884 - t885 * t886 * t886 * t888 * t888
-            - t889 * t890 * t890 * t891 * t891);
-    let t893 = -t288 * t873;
-    let t894 = -t289 * t873 - t875 * t876 * t893;
-    let t895 = -t875 * t876;
-    let t896 = -t290 * t873 - t875 * t877 * t893 - t881 * t882 * t894;
-    let t897 = -t875 * t877 - t881 * t882 * t895;
-    let t898 = -t881 * t882;
-    let t899 = -t291 * t873 - t875 * t878 * t893 - t881 * t883 * t894
-        - t886 * t887 * t896;
-    let t900 = -t875 * t878 - t881 * t883 * t895 - t886 * t887 * t897;
-    let t901 = -t881 * t883 - t886 * t887 * t898;
-    let t902 = -t886 * t887;
-    let t903 = -t292 * t873 - t875 * t879 * t893 - t881 * t884 * t894
-        - t886 * t888 * t896 - t890 * t891 * t899;
-    let t904 = -t875 * t879 - t881 * t884 * t895 - t886 * t888 * t897
-        - t890 * t891 * t900;
-    let t905 = -t881 * t884 - t886 * t888 * t898 - t890 * t891 * t901;
-    let t906 = -t886 * t888 - t890 * t891 * t902;
-    let t907 = -t890 * t891;
-    let t908 = t875 * t893 + t881 * t894 * t895 + t886 * t896 * t897 + t890 * t899 * t900
-        + t892 * t903 * t904;
-    let t909 = t881 * t894 + t886 * t896 * t898 + t890 * t899 * t901
-        + t892 * t903 * t905;
-    let t910 = t886 * t896 + t890 * t899 * t902 + t892 * t903 * t906;
-    let t911 = t890 * t899 + t892 * t903 * t907;
-    let t912 = t892 * t903;
-    let t913 = t881 * t895 + t886 * t897 * t898 + t890 * t900 * t901
-        + t892 * t904 * t905;
-    let t914 = t886 * t897 + t890 * t900 * t902 + t892 * t904 * t906;
-    let t915 = t890 * t900 + t892 * t904 * t907;
-    let t916 = t892 * t904;
-    let t917 = t886 * t898 + t890 * t901 * t902 + t892 * t905 * t906;
-    let t918 = t890 * t901 + t892 * t905 * t907;
-    let t919 = t892 * t905;
-    let t920 = t890 * t902 + t892 * t906 * t907;
-    let t921 = t892 * t906;
-    let t922 = t892 * t907;
-    let t923 = u[0]
-        - dq1
-            * (dq1
-                * (p.m3 * t16 * t189
-                    * (t33 * t293 + t28 * (t40 - t15 - t41 + t42) + t28 * t43
-                        + t33 * t36)
-                    + 0.5 * p.m4
-                        * (2.0 * t199 * t299 + 2.0 * t200 * t302 + 2.0 * t203 * t303)
-                    + 0.5 * p.m5
-                        * (2.0 * t226 * t306 + 2.0 * t227 * t309 + 2.0 * t228 * t310)
-                    + 0.5 * p.m6
-                        * (2.0 * t262 * t312 + 2.0 * t263 * t315 + 2.0 * t264 * t316))
-                + dq2 * t793 + dq3 * t794 + dq4 * t795 + dq5 * t796 + dq6 * t797)
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = t0 * t2;
+    let t11 = t1 * t3;
+    let t12 = t0 * t3;
+    let t13 = t1 * t2;
+    let t14 = t12 + t13;
+    let t15 = t2 * t4 * t6;
+    let t16 = t3 * t7;
+    let t17 = t15 - t16;
+    let t18 = t2 * t4 * t7;
+    let t19 = t3 * t6;
+    let t20 = -t18 - t19;
+    let t21 = t3 * t4 * t6;
+    let t22 = t2 * t7;
+    let t23 = t21 + t22;
+    let t24 = t3 * t4 * t7;
+    let t25 = t2 * t6;
+    let t26 = t25 - t24;
+    let t27 = t0 * t17;
+    let t28 = t1 * t23;
+    let t29 = t0 * t20;
+    let t30 = t1 * t26;
+    let t31 = t0 * t23;
+    let t32 = t1 * t17 + t31;
+    let t33 = t1 * t20;
+    let t34 = t0 * t26;
+    let t35 = t33 + t34;
+    let t36 = p.r2y * p.r2y;
+    let t37 = p.a2 * t3;
+    let t38 = p.a3 + p.r3x;
+    let t39 = p.r3z * p.r3z;
+    let t40 = p.d3 * t5;
+    let t41 = p.a3 * t4;
+    let t42 = p.d4 - t37;
+    let t43 = p.d3 * t4;
+    let t44 = p.a3 * t5;
+    let t45 = t43 + t44;
+    let t46 = p.i6zz * t5 * t7;
+    let t47 = p.i6xx * t9 * t9;
+    let t48 = t9 * t9;
+    let t49 = p.a3 * p.m6 * p.r6z * t7;
+    let t50 = p.m6 * p.r6z * p.r6z;
+    let t51 = p.i6yy * t9 * t9;
+    let t52 = 1.0 - t48;
+    let t53 = p.i6xx * t52;
+    let t54 = p.i5xx - p.i5zz - p.i6zz + t50 + t51 + t53;
+    let t55 = t7 * t54;
+    let t56 = t7 * t7 * t54;
+    let t57 = 2.0 * t48 - 1.0;
+    let t58 = p.i6xx * t57;
+    let t59 = 1.0 - 2.0 * t48;
+    let t60 = p.i6yy * t59;
+    let t61 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t58 + t60;
+    let t62 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t56 + t58 + t60;
+    let t63 = t5 * t62;
+    let t64 = p.i6yy - p.i6xx;
+    let t65 = t63 + 2.0 * t4 * t6 * t8 * t9 * t64;
+    let t66 = t5 * t65;
+    let t67 = p.i6xx * (t48 - 1.0);
+    let t68 = p.i5zz - p.i5xx + p.i6zz - t50 - t51 + t67;
+    let t69 = t7 * t68;
+    let t70 = p.a3 * p.m6 * p.r6z * t4;
+    let t71 = t69 + t70;
+    let t72 = t7 * t71;
+    let t73 = -p.m3 - p.m4 - p.m5 - p.m6;
+    let t74 = p.a3 * t73;
+    let t75 = p.m3 * p.r3x;
+    let t76 = p.a3 * (t74 - 2.0 * t75);
+    let t77 = p.m4 + p.m5 + p.m6;
+    let t78 = p.d4 * t77;
+    let t79 = p.m4 * p.r4y;
+    let t80 = p.m6 * p.r6z * t6;
+    let t81 = p.d4 * (t78 + 2.0 * t79 + 2.0 * t80);
+    let t82 = p.r3x * p.r3x;
+    let t83 = p.m3 * (t39 - t82);
+    let t84 = p.m4 * p.r4y * p.r4y;
+    let t85 = p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t50 + t51
+        + t53 + t66 + 2.0 * t72 + t76 + t81 + t83 + t84;
+    let t86 = t2 * t85;
+    let t87 = t6 * t68;
+    let t88 = p.d4 * p.m6 * p.r6z;
+    let t89 = t87 - t88;
+    let t90 = t4 * t89;
+    let t91 = p.i6xx - p.i6yy;
+    let t92 = t5 * t8 * t9 * t91;
+    let t93 = t90 + t92;
+    let t94 = p.m3 * p.r3z;
+    let t95 = t78 + t79 + t80 + t94;
+    let t96 = p.m3 * p.r3x * p.r3z;
+    let t97 = t7 * t93 + p.a3 * t95 + t96;
+    let t98 = t3 * t97;
+    let t99 = p.m6 * p.r6z * t4 * t7;
+    let t100 = t74 - t75 + t99;
+    let t101 = t86 + 2.0 * t98 + p.a2 * t100;
+    let t102 = p.i4xx - p.i4zz + p.i5xx - p.i5yy + t7 * t7 * t68 + p.i6xx * t59
+        + p.i6yy * t57;
+    let t103 = t4 * t6 * t8 * t9 * t91;
+    let t104 = t5 * t102 + 2.0 * t103;
+    let t105 = t5 * t104;
+    let t106 = t55 - t70;
+    let t107 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
+    let t108 = p.d4 * (-p.m4 - p.m5 - p.m6);
+    let t109 = p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t50 - t51
+        + t67 - t84 + t105 + 2.0 * t7 * t106 + p.a3 * (2.0 * t75 + t107)
+        + p.d4 * (t108 - 2.0 * t79 - 2.0 * t80) + p.m3 * (t82 - t39);
+    let t110 = t2 * t97;
+    let t111 = t3 * t109 + 2.0 * t110 + p.a2 * t95;
+    let t112 = t0 * t101 + t1 * t111;
+    let t113 = t2 * t100;
+    let t114 = p.m2 * p.r2x;
+    let t115 = p.r2x * p.r2x;
+    let t116 = p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
+        - p.i6zz + t50 + t51 + t53 + t66 + 2.0 * t72 + t76 + t81 + t83 + t84
+        + p.a2 * (2.0 * t113 + p.a2 * (-p.m2 - p.m3 - p.m4 - p.m5 - p.m6) - 2.0 * t114)
+        + p.m2 * (t36 - t115);
+    let t117 = t88 + t6 * t54;
+    let t118 = t4 * t117;
+    let t119 = t5 * t8 * t9 * t64;
+    let t120 = t118 + t119;
+    let t121 = t7 * t120;
+    let t122 = t108 - t79 - t80 - t94;
+    let t123 = t2 * t122;
+    let t124 = p.m2 * p.r2y;
+    let t125 = p.a3 * t122;
+    let t126 = t121 - t96 + p.a2 * (t123 - t124) + t125 - p.m2 * p.r2x * p.r2y;
+    let t127 = 2.0 * t3 * t112 + t1 * t116 + 2.0 * t0 * t126;
+    let t128 = t3 * t85;
+    let t129 = t121 - t96 + t125;
+    let t130 = t128 + 2.0 * t2 * t129 + 2.0 * p.a2 * t122;
+    let t131 = t75 - t99 + t107;
+    let t132 = t2 * t131;
+    let t133 = p.a2 * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6);
+    let t134 = p.m6 * p.r6z * (t40 - t41);
+    let t135 = t55 + 2.0 * t134;
+    let t136 = t4 * t62;
+    let t137 = t5 * t6 * t8 * t9 * t91;
+    let t138 = t136 - t49 + 2.0 * t137;
+    let t139 = t6 * t8 * t9 * t64 + t5 * t138 + p.d3 * t100 + p.m3 * p.r3y * t38;
+    let t140 = t2 * t139;
+    let t141 = t5 * t117;
+    let t142 = t4 * t8 * t9 * t91;
+    let t143 = t141 + t142;
+    let t144 = p.m3 * p.r3y * p.r3z;
+    let t145 = t7 * t143 + p.d3 * t95 - t144;
+    let t146 = t140 + t3 * t145
+        + p.a2 * (p.d3 * t73 - p.m2 * p.r2z + p.m3 * p.r3y - p.m6 * p.r6z * t5 * t7)
+        - p.m2 * p.r2x * p.r2z;
+    let t147 = t3 * t139;
+    let t148 = t5 * t89;
+    let t149 = t4 * t8 * t9 * t64;
+    let t150 = t148 + t149;
+    let t151 = t7 * t150;
+    let t152 = t144 + t151 + p.d3 * t122;
+    let t153 = t147 + t2 * t152 - p.m2 * p.r2y * p.r2z;
+    let t154 = t4 * t7 * t54 - p.a3 * p.m6 * p.r6z;
+    let t155 = t3 * t154;
+    let t156 = t2 * t89 + t155;
+    let t157 = t2 * t154;
+    let t158 = t157 + t3 * t117;
+    let t159 = t0 * t156 + t1 * t158;
+    let t160 = t0 * t3 * t61 + t1 * t2 * t61;
+    let t161 = p.i6xx * t14 + p.i6yy * (-t12 - t13);
+    let t162 = t7 * t159 + t4 * t160 + 2.0 * t5 * t6 * t8 * t9 * t161;
+    let t163 = t3 * t100;
+    let t164 = t123 + t163;
+    let t165 = t113 + t3 * t95;
+    let t166 = t24 - t25;
+    let t167 = t29 + t1 * t166;
+    let t168 = t18 + t19;
+    let t169 = t30 + t0 * t168;
+    let t170 = p.i6xx * t167 + p.i6yy * t169;
+    let t171 = t3 * t38;
+    let t172 = p.r3z * t2;
+    let t173 = t171 + t172;
+    let t174 = t2 * t38 - p.r3z * t3;
+    let t175 = t3 * t120;
+    let t176 = t55 + t134;
+    let t177 = t175 + t2 * t176 - p.a2 * p.m6 * p.r6z * t4;
+    let t178 = t2 * t120;
+    let t179 = t69 + p.m6 * p.r6z * (t41 - t40);
+    let t180 = t178 + t3 * t179;
+    let t181 = t0 * t177 + t1 * t180;
+    let t182 = p.i4yy + p.i5zz + p.i6zz;
+    let t183 = -p.i4yy - p.i5zz - p.i6zz;
+    let t184 = p.i6yy * t52;
+    let t185 = p.i5yy + t47 + p.m6 * p.r6z * (p.r6z + p.d4 * t6) + t184;
+    let t186 = t3 * t185;
+    let t187 = -p.a2 - p.a3 * t2;
+    let t188 = t186 + p.m6 * p.r6z * t6 * t187;
+    let t189 = t2 * t185 + p.a3 * p.m6 * p.r6z * t3 * t6;
+    let t190 = t0 * t188 + t1 * t189;
+    let t191 = -t21 - t22;
+    let t192 = t16 - t15;
+    let t193 = t1 * t192;
+    let t194 = t0 * t191 + t193;
+    let t195 = p.i6xx * t194 + p.i6yy * t32;
+    let t196 = t0 * t192;
+    let t197 = t28 + t196;
+    let t198 = t3 * t122;
+    let t199 = p.a3 * (2.0 * t75 - 2.0 * t99 + t107);
+    let t200 = p.m3 * (t39 + t82);
+    let t201 = t132 + t198;
+    let t202 = t87 + p.m6 * p.r6z * (t37 - p.d4);
+    let t203 = t149 + t5 * t202;
+    let t204 = p.i5yy + t47 + t184 + p.m6 * p.r6z * (p.r6z + t6 * t42);
+    let t205 = -p.a3 - p.a2 * t2;
+    let t206 = t7 * t8 * t9 * t64;
+    let t207 = t0 * t127;
+    let t208 = t1 * (2.0 * t3 * (t0 * t111 - t1 * t101) + t0 * t116 - 2.0 * t1 * t126);
+    let t209 = t1
+        * (2.0 * t2 * t112
+            + 2.0 * t3 * (t0 * (2.0 * t110 - t128) + t1 * (t2 * t109 - 2.0 * t98))
+            - 2.0 * p.a2 * t1 * t3 * t100 - 2.0 * p.a2 * t0 * t3 * t122);
+    let t210 = t2 * t130;
+    let t211 = t3 * (t86 - 2.0 * t3 * t129);
+    let t212 = t3 * t131;
+    let t213 = p.a2 * t3 * t131;
+    let t214 = t4 * t65;
+    let t215 = t5 * (t136 - 2.0 * t5 * t6 * t8 * t9 * t64);
+    let t216 = p.a3 * p.m6 * p.r6z * t5 * t7;
+    let t217 = t214 + t215 - 2.0 * t216;
+    let t218 = t142 - t148;
+    let t219 = t4 * t104;
+    let t220 = t5 * (t4 * t102 - 2.0 * t137);
+    let t221 = p.a2 * p.m6 * p.r6z * t2 * t5 * t7;
+    let t222 = t149 - t141;
+    let t223 = t1
+        * (2.0 * t3
+            * (t0 * (t2 * t217 + 2.0 * t3 * t7 * t218 - p.a2 * p.m6 * p.r6z * t5 * t7)
+                + t1 * (t3 * (2.0 * t216 + t219 + t220) + 2.0 * t2 * t7 * t218))
+            + t1 * (t214 + t215 - 2.0 * t216 - 2.0 * t221) + 2.0 * t0 * t7 * t222);
+    let t224 = t3 * (t3 * t217 + 2.0 * t2 * t7 * t222);
+    let t225 = p.m6 * p.r6z * t7 * t45;
+    let t226 = t6 * t7 * t54;
+    let t227 = t5 * (2.0 * t5 * t6 * t7 * t54 - 2.0 * t4 * t7 * t8 * t9 * t64);
+    let t228 = t6 * t71;
+    let t229 = t6 * t7 * t68;
+    let t230 = p.d4 * p.m6 * p.r6z * t7;
+    let t231 = t227 + 2.0 * t228 + 2.0 * t229 - 2.0 * t230;
+    let t232 = t6 * t93 - t49 - t4 * t7 * t7 * t68;
+    let t233 = t5 * (2.0 * t5 * t6 * t7 * t68 - 2.0 * t4 * t7 * t8 * t9 * t91);
+    let t234 = p.a2 * p.m6 * p.r6z * t7;
+    let t235 = p.m6 * p.r6z * t2 * t4 * t6;
+    let t236 = p.a2 * p.m6 * p.r6z * t2 * t4 * t6;
+    let t237 = t6 * t120;
+    let t238 = t4 * t7 * t7 * t54;
+    let t239 = t1
+        * (2.0 * t3
+            * (t0 * (t2 * t231 + 2.0 * t3 * t232 + p.a2 * p.m6 * p.r6z * t4 * t6)
+                + t1
+                    * (t3 * (2.0 * t226 + 2.0 * t230 + t233 + 2.0 * t6 * t106)
+                        + 2.0 * t2 * t232 - t234))
+            + t1 * (t227 + 2.0 * t228 + 2.0 * t229 - 2.0 * t230 + 2.0 * t236)
+            + 2.0 * t0 * (t49 + t237 - t238 + p.a2 * p.m6 * p.r6z * t2 * t7));
+    let t240 = t3 * (2.0 * t234 + t3 * t231 + 2.0 * t2 * (t49 + t237 - t238));
+    let t241 = t6 * t135;
+    let t242 = p.i6yy * t8 * t9;
+    let t243 = p.i6xx * t8 * t9;
+    let t244 = 2.0 * t242 - 2.0 * t243;
+    let t245 = t7 * t7 * t244;
+    let t246 = 4.0 * t243 - 4.0 * t242 + t245;
+    let t247 = 2.0 * t243 - 2.0 * t242;
+    let t248 = t7 * t7 * t247;
+    let t249 = 2.0 * t242 - 2.0 * t243
+        + t5
+            * (t5 * t246 - 2.0 * t4 * t6 * t9 * t9 * t64 + 2.0 * t4 * t6 * t8 * t8 * t64)
+        + 2.0 * t248;
+    let t250 = t4 * t6 * t247 - t5 * t9 * t9 * t91 + t5 * t8 * t8 * t91;
+    let t251 = t5
+        * (t5 * (4.0 * t242 - 4.0 * t243 + t248) - 2.0 * t4 * t6 * t9 * t9 * t91
+            + 2.0 * t4 * t6 * t8 * t8 * t91);
+    let t252 = t4 * t6 * t244 - t5 * t9 * t9 * t64 + t5 * t8 * t8 * t64;
+    let t253 = t1
+        * (2.0 * t3
+            * (t0 * (t2 * t249 + 2.0 * t3 * t7 * t250)
+                + t1
+                    * (t3 * (2.0 * t243 - 2.0 * t242 + 2.0 * t245 + t251)
+                        + 2.0 * t2 * t7 * t250)) + t1 * t249 + 2.0 * t0 * t7 * t252);
+    let t254 = t3 * (t3 * t249 + 2.0 * t2 * t7 * t252);
+    let t255 = t1 * (t2 * t145 - t147);
+    let t256 = t0 * (t140 - t3 * t152);
+    let t257 = t4 * t138 + t5 * (2.0 * t103 - t63) - p.d3 * p.m6 * p.r6z * t5 * t7;
+    let t258 = t1 * (t2 * t257 + t3 * t7 * (t118 - t92) - p.a2 * p.m6 * p.r6z * t4 * t7);
+    let t259 = t90 - t119;
+    let t260 = t0 * (t3 * t257 + t2 * t7 * t259);
+    let t261 = p.a3 * p.m6 * p.r6z * t6;
+    let t262 = t5 * t7 * t8 * t9 * t91;
+    let t263 = t5 * (2.0 * t4 * t6 * t7 * t54 - t261 - 2.0 * t262) - t206
+        + p.d3 * p.m6 * p.r6z * t4 * t6;
+    let t264 = p.d3 * p.m6 * p.r6z * t7;
+    let t265 = t1
+        * (t2 * t263 + t3 * (t6 * t143 - t5 * t7 * t7 * t54 - t264)
+            - p.a2 * p.m6 * p.r6z * t5 * t6);
+    let t266 = t6 * t150;
+    let t267 = t5 * t7 * t7 * t68;
+    let t268 = t0 * (t3 * t263 + t2 * (t264 + t266 - t267));
+    let t269 = t5 * t6 * t9 * t9 * t91;
+    let t270 = t5 * t6 * t8 * t8 * t91;
+    let t271 = t6 * t8 * t8 * t64 - t6 * t9 * t9 * t64
+        + t5 * (t4 * t246 - 2.0 * t269 + 2.0 * t270);
+    let t272 = t1
+        * (t2 * t271
+            + t3 * t7 * (t5 * t6 * t244 - t4 * t9 * t9 * t91 + t4 * t8 * t8 * t91));
+    let t273 = t5 * t6 * t247 - t4 * t9 * t9 * t64 + t4 * t8 * t8 * t64;
+    let t274 = t7 * t273;
+    let t275 = t0 * (t3 * t271 + t2 * t7 * t273);
+    let t276 = t4 * (t0 * t2 * t61 - t1 * t3 * t61);
+    let t277 = t5 * t6 * t8 * t9 * (p.i6xx * (t10 - t11) + p.i6yy * (t11 - t10));
+    let t278 = t5 * (t7 * (t0 * t158 - t1 * t156) + t276 + 2.0 * t277);
+    let t279 = t1 * t164;
+    let t280 = p.d3 * (t0 * t165 - t279);
+    let t281 = t0 * t166;
+    let t282 = t1 * t168;
+    let t283 = t8 * t9 * (p.i6xx * (t281 - t33) + p.i6yy * (t34 - t282));
+    let t284 = t0 * t174;
+    let t285 = p.m3 * p.r3y * (t284 - t1 * t173);
+    let t286 = t8 * t9 * (p.i6xx * (t281 + t282) + p.i6yy * t35);
+    let t287 = t4 * t162;
+    let t288 = t5
+        * (t7 * (-t0 * t3 * t5 * t7 * t54 - t1 * t2 * t5 * t7 * t54) - t5 * t160
+            + 2.0 * t4 * t6 * t8 * t9 * t161);
+    let t289 = p.d3
+        * (-p.m6 * p.r6z * t0 * t3 * t5 * t7 - p.m6 * p.r6z * t1 * t2 * t5 * t7);
+    let t290 = t0 * t2 * t5 * t7;
+    let t291 = t1 * t3 * t5 * t7;
+    let t292 = t8 * t9 * (p.i6xx * (t290 - t291) + p.i6yy * (t291 - t290));
+    let t293 = t5
+        * (t6 * t159
+            + t7
+                * (t0 * (t3 * t4 * t6 * t54 - t2 * t7 * t68)
+                    + t1 * (t2 * t4 * t6 * t54 - t3 * t7 * t54))
+            - 2.0 * t5 * t7 * t8 * t9 * t161);
+    let t294 = p.m6 * p.r6z * t3 * t7;
+    let t295 = p.d3
+        * (t0 * (p.m6 * p.r6z * t2 * t7 + p.m6 * p.r6z * t3 * t4 * t6)
+            + t1 * (t235 - t294));
+    let t296 = t1 * t191;
+    let t297 = 4.0 * t243 - 4.0 * t242;
+    let t298 = t5
+        * (t7
+            * (t0 * (t2 * t6 * t247 + t3 * t4 * t7 * t244)
+                + t1 * (t2 * t4 * t7 * t244 + t3 * t6 * t244))
+            + t4 * (t0 * t3 * t297 + t1 * t2 * t297) - 2.0 * t5 * t6 * t9 * t9 * t161
+            + 2.0 * t5 * t6 * t8 * t8 * t161);
+    let t299 = t9 * t9 * t170;
+    let t300 = t8 * t8 * t170;
+    let t301 = t7 * (t0 * t180 - t1 * t177);
+    let t302 = t1 * t2 * t182;
+    let t303 = t0 * t3 * t183;
+    let t304 = t7 * (t0 * (t178 - t3 * t176) + t1 * (t2 * t179 - t175));
+    let t305 = t0 * t3 * t182;
+    let t306 = t1 * t2 * t183;
+    let t307 = t6 * t181;
+    let t308 = t7
+        * (t0 * (t2 * t6 * t54 - t3 * t4 * t7 * t54)
+            + t1 * (t3 * t6 * t68 - t2 * t4 * t7 * t54));
+    let t309 = t7
+        * (t0 * (t3 * t252 + t2 * t7 * t244) + t1 * (t2 * t252 + t3 * t7 * t247));
+    let t310 = t0 * t189;
+    let t311 = t5 * (t310 - t1 * t188);
+    let t312 = t8 * t9 * (p.i6xx * (t196 - t296) + p.i6yy * (t27 - t28));
+    let t313 = p.d3 * p.m6 * p.r6z * (t31 - t193);
+    let t314 = t5 * (t310 + t1 * (p.a3 * p.m6 * p.r6z * t2 * t6 - t186));
+    let t315 = p.d3 * p.m6 * p.r6z * t32;
+    let t316 = t4 * t190;
+    let t317 = t0 * t3 * t5 * t6;
+    let t318 = t1 * t2 * t5 * t6;
+    let t319 = t8 * t9 * (p.i6xx * (t317 + t318) + p.i6yy * (-t317 - t318));
+    let t320 = p.d3 * p.m6 * p.r6z * (t0 * t2 * t5 * t6 - t1 * t3 * t5 * t6);
+    let t321 = t5 * (t0 * t3 * t247 + t1 * t2 * t247);
+    let t322 = t9 * t9 * t195;
+    let t323 = t8 * t8 * t195;
+    let t324 = p.i6zz * (t29 - t30);
+    let t325 = p.i6zz * t167;
+    let t326 = p.i6zz * (t1 * t2 * t5 * t7 + t0 * t3 * t5 * t7);
+    let t327 = p.i6zz * t194;
+    let t328 = 2.0 * t123 - 2.0 * t212;
+    let t329 = p.a2 * (2.0 * t294 - 2.0 * t235);
+    let t330 = p.a3 * p.m6 * p.r6z * t4 * t6;
+    let t331 = p.a2 * (t294 - t235);
+    let t332 = t6 * t203;
+    let t333 = p.a2 * p.m6 * p.r6z * t3 * t7;
+    let t334 = t5 * t204;
+    let t335 = t4 * t247;
+    let t336 = p.i6zz * t4 * t7;
+    let t337 = p.i6zz * t5 * t6;
+    let t338 = t5 * t185;
+    let t339 = t7 * t9 * t9 * t64;
+    let t340 = t7 * t8 * t8 * t64;
+    let t341 = p.i6zz * t7;
+    let t342 = 0.5 * t207 + 0.5 * t208;
+    let t343 = 0.5 * t209 + 0.5 * t210 + 0.5 * t211 - t213;
+    let t344 = t221 + 0.5 * t223 + 0.5 * t224 + t225;
+    let t345 = 0.5 * t226 - t236 + 0.5 * t239 + 0.5 * t240 + 0.5 * t241;
+    let t346 = 0.5 * t245 + 0.5 * t253 + 0.5 * t254;
+    let t347 = 0.5 * t255 + 0.5 * t256 + 0.5 * t278 + 0.5 * t280 + 0.5 * t283
+        + 0.5 * t285;
+    let t348 = 0.5 * t258 + 0.5 * t260 + 0.5 * t301 - 0.5 * t302 + 0.5 * t303;
+    let t349 = 0.5 * t265 + 0.5 * t268 + 0.5 * t311 + 0.5 * t312 + 0.5 * t313;
+    let t350 = 0.5 * t272 + 0.5 * t275 + 0.5 * t324;
+    let t351 = 0.5 * t287 + 0.5 * t288 + 0.5 * t289 + 0.5 * t292 + 0.5 * t304
+        - 0.5 * t305 + 0.5 * t306;
+    let t352 = 0.5 * t293 + 0.5 * t295
+        + t8 * t9 * (p.i6xx * t197 + p.i6yy * (t27 + t296)) + 0.5 * t314 + 0.5 * t315;
+    let t353 = 0.5 * t298 - 0.5 * t299 + 0.5 * t300 + 0.5 * t325;
+    let t354 = 0.5 * t307 + 0.5 * t308 + 0.5 * t316 + 0.5 * t319 + 0.5 * t320;
+    let t355 = 0.5 * t309 + 0.5 * t326;
+    let t356 = 0.5 * t321 - 0.5 * t322 + 0.5 * t323 + 0.5 * t327;
+    let t357 = 0.5 * t255 + 0.5 * t256 - 0.5 * t278 - 0.5 * t280 - 0.5 * t283
+        - 0.5 * t285;
+    let t358 = 0.5 * t258 + 0.5 * t260 - 0.5 * t301 + 0.5 * t302 - 0.5 * t303;
+    let t359 = 0.5 * t265 + 0.5 * t268 - 0.5 * t311 - 0.5 * t312 - 0.5 * t313;
+    let t360 = 0.5 * t272 + 0.5 * t275 - 0.5 * t324;
+    let t361 = t216 + 0.5 * t219 + 0.5 * t220 + t221;
+    let t362 = dq4 * t361;
+    let t363 = 0.5 * t233 - t230 + 0.5 * t329 - t330;
+    let t364 = t243 - t242 + 0.5 * t251;
+    let t365 = dq6 * t364;
+    let t366 = dq2 * p.a2 * t328;
+    let t367 = 0.5 * t233 - t230 - 0.5 * t236 - t330 + 0.5 * t331 + 0.5 * t333;
+    let t368 = 0.5 * t103 - 0.5 * t267 + 0.5 * t332 - 0.5 * t334;
+    let t369 = 0.5 * t274 + 0.5 * t336;
+    let t370 = dq6 * t369;
+    let t371 = 0.5 * t270 - 0.5 * t269 + 0.5 * t335 + 0.5 * t337;
+    let t372 = dq6 * t371;
+    let t373 = dq2 * t364;
+    let t374 = dq3 * t364;
+    let t375 = dq4 * t369;
+    let t376 = dq5 * t371;
+    let t377 = 0.5 * t278 - 0.5 * t255 - 0.5 * t256 + 0.5 * t280 + 0.5 * t283
+        + 0.5 * t285;
+    let t378 = 0.5 * t287 + 0.5 * t288 + 0.5 * t289 + 0.5 * t292 - 0.5 * t304
+        + 0.5 * t305 - 0.5 * t306;
+    let t379 = 0.5 * t293 + 0.5 * t295 - 0.5 * t314 - 0.5 * t315;
+    let t380 = 0.5 * t298 - 0.5 * t299 + 0.5 * t300 - 0.5 * t325;
+    let t381 = t216 + 0.5 * t219 + 0.5 * t220;
+    let t382 = dq4 * t381;
+    let t383 = 0.5 * t233 - t230 + 0.5 * t236 - t330 + 0.5 * t331 - 0.5 * t333;
+    let t384 = 0.5 * t233 - t230 - t330;
+    let t385 = 0.5 * t103 + 0.5 * t266 - 0.5 * t267 - 0.5 * t338;
+    let t386 = 0.5 * t301 - 0.5 * t258 - 0.5 * t260 - 0.5 * t302 + 0.5 * t303;
+    let t387 = 0.5 * t304 - 0.5 * t287 - 0.5 * t288 - 0.5 * t289 - 0.5 * t292
+        - 0.5 * t305 + 0.5 * t306;
+    let t388 = 0.5 * t307 + 0.5 * t308 - 0.5 * t316 - 0.5 * t319 - 0.5 * t320;
+    let t389 = 0.5 * t309 - 0.5 * t326;
+    let t390 = -t216 - 0.5 * t219 - 0.5 * t220;
+    let t391 = dq3 * t390;
+    let t392 = 0.5 * t332 - 0.5 * t103 - 0.5 * t267 + 0.5 * t334;
+    let t393 = 0.5 * t274 - 0.5 * t336;
+    let t394 = dq6 * t393;
+    let t395 = 0.5 * t266 - 0.5 * t103 - 0.5 * t267 + 0.5 * t338;
+    let t396 = dq4 * t6 * t7 * t54;
+    let t397 = 0.5 * t340 - 0.5 * t339 - 0.5 * t341;
+    let t398 = dq4 * t7 * t7 * t244;
+    let t399 = 0.5 * t311 - 0.5 * t265 - 0.5 * t268 + 0.5 * t312 + 0.5 * t313;
+    let t400 = 0.5 * t314 - 0.5 * t293 - 0.5 * t295 + 0.5 * t315;
+    let t401 = 0.5 * t316 - 0.5 * t307 - 0.5 * t308 + 0.5 * t319 + 0.5 * t320;
+    let t402 = 0.5 * t321 - 0.5 * t322 + 0.5 * t323 - 0.5 * t327;
+    let t403 = t230 - 0.5 * t233 - 0.5 * t236 + t330 - 0.5 * t331 + 0.5 * t333;
+    let t404 = 0.5 * t103 + 0.5 * t267 - 0.5 * t332 - 0.5 * t334;
+    let t405 = 0.5 * t270 - 0.5 * t269 + 0.5 * t335 - 0.5 * t337;
+    let t406 = dq6 * t405;
+    let t407 = 0.5 * t103 - 0.5 * t266 + 0.5 * t267 - 0.5 * t338;
+    let t408 = 0.5 * t340 - 0.5 * t339 + 0.5 * t341;
+    let t409 = t243 - t242;
+    let t410 = 0.5 * t324 - 0.5 * t272 - 0.5 * t275;
+    let t411 = 0.5 * t299 - 0.5 * t298 - 0.5 * t300 + 0.5 * t325;
+    let t412 = 0.5 * t326 - 0.5 * t309;
+    let t413 = 0.5 * t322 - 0.5 * t321 - 0.5 * t323 + 0.5 * t327;
+    let t414 = t242 - t243 - 0.5 * t251;
+    let t415 = dq2 * t414;
+    let t416 = dq3 * t414;
+    let t417 = 0.5 * t336 - 0.5 * t274;
+    let t418 = dq4 * t417;
+    let t419 = 0.5 * t269 - 0.5 * t270 - 0.5 * t335 + 0.5 * t337;
+    let t420 = dq5 * t419;
+    let t421 = 0.5 * t339 - 0.5 * t340 - 0.5 * t341;
+    let t422 = p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz + t1 * t127
+        + t3 * t130 + p.a2 * (2.0 * t114 + 2.0 * t132 + t133) + t7 * t135
+        + p.m3
+            * (t82 + p.a3 * (p.a3 + 2.0 * p.r3x) + p.d3 * (p.d3 - 2.0 * p.r3y)
+                + p.r3y * p.r3y) + p.a3 * p.a3 * t77 + p.d3 * p.d3 * t77
+        + p.m2 * (t115 + p.r2z * p.r2z);
+    let t423 = 1.0 / t422;
+    let t424 = (t1 * t146 + t0 * t153) * t423;
+    let t425 = (t5 * t162 + p.d3 * (t0 * t164 + t1 * t165) + t8 * t9 * t170
+        + p.m3 * p.r3y * (t0 * t173 + t1 * t174)) * t423;
+    let t426 = (t7 * t181 + t0 * t2 * t182 + t1 * t3 * t183) * t423;
+    let t427 = (t5 * t190 + t8 * t9 * t195 + p.d3 * p.m6 * p.r6z * t197) * t423;
+    let t428 = p.i6zz * t35 * t423;
+    let t429 = p.i2zz + p.i3yy + p.i4zz + p.i5yy + t47 + t50 + t81 + t84 + t105 + t184
+        + p.a2 * (2.0 * t114 + 2.0 * t132 + t133 + 2.0 * t198) + t199
+        + p.m2 * (t36 + t115) + t200 - t422 * t424 * t424;
+    let t430 = 1.0 / t429;
+    let t431 = t430
+        * (p.i3yy + p.i4zz + p.i5yy + t47 + t50 + t81 + t84 + t105 + t184 + t199 + t200
+            + p.a2 * t201 - t422 * t424 * t425);
+    let t432 = t430 * (t7 * t203 - t422 * t424 * t426);
+    let t433 = t430 * (t137 + t4 * t204 + p.m6 * p.r6z * t7 * t205 - t422 * t424 * t427);
+    let t434 = t430 * (t46 - t422 * t424 * t428);
+    let t435 = p.i3yy + p.i4zz + p.i5yy + t47 + t50 + t81 + t84 + t105 + t184 + t199
+        + t200 - t422 * t425 * t425 - t429 * t431 * t431;
+    let t436 = 1.0 / t435;
+    let t437 = t436 * (t151 - t422 * t425 * t426 - t429 * t431 * t432);
+    let t438 = t436 * (t137 - t49 + t4 * t185 - t422 * t425 * t427 - t429 * t431 * t433);
+    let t439 = t436 * (t46 - t422 * t425 * t428 - t429 * t431 * t434);
+    let t440 = p.i4yy + p.i5zz + p.i6zz + t56 - t422 * t426 * t426 - t429 * t432 * t432
+        - t435 * t437 * t437;
+    let t441 = 1.0 / t440;
+    let t442 = t441
+        * (t206 - t422 * t426 * t427 - t429 * t432 * t433 - t435 * t437 * t438);
+    let t443 = t441
+        * (p.i6zz * t6 - t422 * t426 * t428 - t429 * t432 * t434 - t435 * t437 * t439);
+    let t444 = p.i5yy + t47 + t50 + t184 - t422 * t427 * t427 - t429 * t433 * t433
+        - t435 * t438 * t438 - t440 * t442 * t442;
+    let t445 = 1.0 / t444;
+    let t446 = t445
+        * (-t422 * t427 * t428 - t429 * t433 * t434 - t435 * t438 * t439
+            - t440 * t442 * t443);
+    let t447 = u[0]
+        - dq1 * (dq2 * t342 + dq3 * t343 + dq4 * t344 + dq5 * t345 + dq6 * t346)
         - dq2
-            * (dq1 * t793
-                + dq2
-                    * (p.m2 * (p.r2y * p.r2z * t3 - p.r2z * t2 * t174)
-                        + p.m3 * (t512 + t513)
-                        + p.m4 * (t206 * t354 + t192 * t361 + t210 * t364) - t514 + t515
-                        + p.m5
-                            * (t237 * t380 - t8 * t226 * t518 + t238 * t388 + t227 * t521
-                                + t240 * t391 + t8 * t228 * t520) - t522 - t523 + t524
-                        + p.m6
-                            * (t270 * t403 + t262 * t527 + t271 * t411 + t263 * t530
-                                + t272 * t414 + t264 * t531) + t532 + t533 + t534)
-                + dq3 * t798 + dq4 * t799 + dq5 * t800 + dq6 * t801)
+            * (dq1 * t342 + dq2 * (t0 * t146 - t1 * t153) + dq3 * t347 + dq4 * t348
+                + dq5 * t349 + dq6 * t350)
         - dq3
-            * (dq1 * t794 + dq2 * t798
+            * (dq1 * t343 + dq2 * t347
                 + dq3
-                    * (t515 - t514 - t522 - t523 + t524 + t532 + t533 + t534 + t613
-                        + p.m4 * (t211 * t425 + p.a3 * t427 + t212 * t428)
-                        + p.m5 * (t243 * t433 + p.d4 * t9 * t436 + t244 * t437)
-                        + p.m6 * (t278 * t441 + t279 * t444 + t244 * t445)) + dq4 * t802
-                + dq5 * t803 + dq6 * t804)
+                    * (t5
+                        * (t276 + 2.0 * t277
+                            + t7 * (t0 * (t157 - t3 * t89) + t1 * (t2 * t117 - t155)))
+                        + p.d3 * (t0 * (t113 - t198) + t1 * (t2 * t95 - t163)) + t286
+                        + p.m3 * p.r3y * (t284 + t1 * (-t171 - t172))) + dq4 * t351
+                + dq5 * t352 + dq6 * t353)
         - dq4
-            * (dq1 * t795 + dq2 * t799 + dq3 * t802
-                + dq4
-                    * (p.i5xx * t11 * t459 + p.i5zz * t10 * t454
-                        + p.m6 * (-p.r6z * t11 * t13 * t471 - p.r6z * t11 * t12 * t475)
-                        + p.i6xx * t11 * t12 * t472 - p.i6yy * t11 * t13 * t468
-                        + p.i6zz * t10 * t454) + dq5 * t805 + dq6 * t806)
+            * (dq1 * t344 + dq2 * t348 + dq3 * t351
+                + dq4 * t7
+                    * (t0
+                        * (t3 * t222 + p.m6 * p.r6z * t2 * t45
+                            + p.a2 * p.m6 * p.r6z * t5)
+                        + t1 * (t2 * t222 + p.m6 * p.r6z * t3 * (-t43 - t44)))
+                + dq5 * t354 + dq6 * t355)
         - dq5
-            * (dq1 * t796 + dq2 * t800 + dq3 * t803 + dq4 * t805
+            * (dq1 * t345 + dq2 * t349 + dq3 * t352 + dq4 * t354
                 + dq5
-                    * (p.m6 * (p.r6z * t13 * t497 - p.r6z * t12 * t493)
-                        - p.i6xx * t13 * t494 - p.i6yy * t12 * t490) + dq6 * t807)
-        - dq6 * (dq1 * t797 + dq2 * t801 + dq3 * t804 + dq4 * t806 + dq5 * t807);
-    let t924 = u[1] - p.g * p.m2 * (t4 - t175 + t176)
-        - p.g * p.m3 * (t4 + t20 - t21 + t868 + t869)
-        - p.g * p.m4 * (t4 + t20 - t21 - t48 - t49 + t870) - p.g * p.m5 * t50
-        - p.g * p.m6 * (t4 + t20 - t21 - t48 - t49 + t871)
+                    * (t286
+                        + t5
+                            * (t0
+                                * (-p.d4 * p.m6 * p.r6z * t3 * t7
+                                    - p.m6 * p.r6z * t7 * t187)
+                                + t1
+                                    * (-p.d4 * p.m6 * p.r6z * t2 * t7
+                                        - p.a3 * p.m6 * p.r6z * t3 * t7))
+                        + p.d3 * p.m6 * p.r6z * t169) + dq6 * t356)
+        - dq6 * (dq1 * t346 + dq2 * t350 + dq3 * t353 + dq4 * t355 + dq5 * t356);
+    let t448 = u[1]
+        - p.g * (t0 * (t114 + t132 + t133 + t198) + t1 * (t123 - t124 + t163))
         - dq1
-            * (dq1
-                * (t319 - t317 - t318 - 0.5 * t331 - t332 - t333 - 0.5 * t365 - t366
-                    - t367 - t368 - 0.5 * t392 - t393 - t394 - t395 - 0.5 * t415 - t416
-                    - t417 - t418 + p.m4 * (t206 * t299 + t192 * t302 + t210 * t303)
-                    + p.m5 * (t237 * t306 + t238 * t309 + t240 * t310)
-                    + p.m6 * (t270 * t312 + t271 * t315 + t272 * t316)) + dq3 * t808
-                + dq4 * t809 + dq5 * t810 + dq6 * t811)
-        - dq2
-            * (dq2
-                * (0.5 * p.m5
-                    * (2.0 * t238 * t521 - 2.0 * t8 * t237 * t518
-                        + 2.0 * t8 * t240 * t520)
-                    + 0.5 * p.m6
-                        * (2.0 * t270 * t527 + 2.0 * t271 * t530 + 2.0 * t272 * t531))
-                + dq3 * t812 + dq4 * t813 + dq5 * t814 + dq6 * t815)
+            * (dq1 * (-0.5 * t207 - 0.5 * t208) + dq3 * t357 + dq4 * t358 + dq5 * t359
+                + dq6 * t360)
+        - dq2 * (0.5 * dq3 * p.a2 * t328 + t362 + dq5 * t363 + t365)
         - dq3
-            * (dq1 * t808 + dq2 * t812
-                + dq3
-                    * (p.m3 * (-p.a2 * p.r3z * t6 - p.a2 * t7 * t195)
-                        + p.m4
-                            * (p.a2 * t6 * t8 * t211 - p.a2 * p.a3 * t7
-                                + p.a2 * t6 * t9 * t212)
-                        + p.m5 * (t243 * t539 + p.d4 * t9 * t541 + t244 * t542)
-                        + p.m6 * (t278 * t545 + t279 * t547 + t244 * t548)) + dq4 * t816
-                + dq5 * t817 + t819)
+            * (t362 + t365 + dq1 * t357 + 0.5 * t366 + dq3 * p.a2 * (t123 - t212)
+                + dq5 * t367)
         - dq4
-            * (dq1 * t809 + dq2 * t813 + dq3 * t816
-                + dq4
-                    * (t711 - t710
-                        + p.m6 * (-p.r6z * t11 * t13 * t571 - p.r6z * t11 * t12 * t574)
-                        + p.i6xx * t11 * t12 * t572 - p.i6yy * t11 * t13 * t569 + t712)
-                + dq5 * t820 + dq6 * t821)
+            * (dq1 * t358 + dq2 * t361 + dq3 * t361 + dq4 * t7 * (t4 * t202 - t119)
+                + dq5 * t368 + t370)
         - dq5
-            * (dq1 * t810 + dq2 * t814 + dq3 * t817 + dq4 * t820
-                + dq5 * (p.m6 * (p.r6z * t13 * t595 - p.r6z * t12 * t593) - t734 + t735)
-                + dq6 * t822)
-        - dq6 * (dq1 * t811 + dq2 * t815 + dq3 * t818 + dq4 * t821 + dq5 * t822);
-    let t925 = u[2] - p.g * p.m3 * (t20 - t21 + t868 + t869)
-        - p.g * p.m4 * (t20 - t21 - t48 - t49 + t870) - p.g * p.m5 * t422
-        - p.g * p.m6 * (t20 - t21 - t48 - t49 + t871)
+            * (dq1 * t359 + dq2 * t363 + dq3 * t367 + dq4 * t368
+                + dq5 * (p.m6 * p.r6z * t6 * t205 - t262 - p.m6 * p.r6z * t4 * t7 * t42)
+                + t372) - dq6 * (dq1 * t360 + t373 + t374 + t375 + t376) - t424 * t447;
+    let t449 = u[2] - p.g * (t279 + t0 * t201)
         - dq1
-            * (dq1
-                * (p.m4 * (t211 * t299 + p.a3 * t302 + t212 * t303) - t332 - t333 - t366
-                    - t367 - t368 - t393 - t394 - t395 - t416 - t417 - t418 - 0.5 * t419
-                    - 0.5 * t429 - 0.5 * t438 - 0.5 * t446
-                    + p.m5 * (t243 * t306 + p.d4 * t9 * t309 + t244 * t310)
-                    + p.m6 * (t278 * t312 + t279 * t315 + t244 * t316)) + dq2 * t823
-                + dq4 * t824 + dq5 * t825 + dq6 * t826)
-        - dq2
-            * (t819 + dq1 * t823
-                + dq2
-                    * (p.m5 * (p.d4 * t9 * t521 - t8 * t243 * t518 + t8 * t244 * t520)
-                        - 0.5 * t678 - 0.5 * t679 - 0.5 * t680 - 0.5 * t681
-                        + p.m6 * (t278 * t527 + t279 * t530 + t244 * t531)) + dq4 * t827
-                + dq5 * t828) - dq3 * (dq4 * t829 + dq5 * t830 + dq6 * t831)
+            * (dq1 * (t213 - 0.5 * t209 - 0.5 * t210 - 0.5 * t211) + dq2 * t377
+                + dq4 * t378 + dq5 * t379 + dq6 * t380)
+        - dq2 * (t365 - 0.5 * t366 + dq1 * t377 + t382 + dq5 * t383)
+        - dq3 * (t365 + t382 + dq5 * t384)
         - dq4
-            * (dq1 * t824 + dq2 * t827 + dq3 * t829
-                + dq4
-                    * (t711 - t710 + t712 + t734 - t735 - t751
-                        - p.m6 * p.r6z * p.r6z * t8 * t10 * t11 - p.i6xx * t8 * t10 * t11
-                        + p.i6xx * t8 * t10 * t11 * t13 * t13
-                        - p.i6yy * t8 * t10 * t11 * t13 * t13) + dq5 * t832 + dq6 * t833)
+            * (t370 + dq1 * t378 + dq2 * t381 + dq3 * t381 + dq4 * t7 * t259
+                + dq5 * t385)
         - dq5
-            * (dq1 * t825 + dq2 * t828 + dq3 * t830 + dq4 * t832
-                + dq5 * (t735 - t734 - t751 - p.a3 * p.m6 * p.r6z * t10) + dq6 * t834)
-        - dq6 * (dq1 * t826 + dq2 * t818 + dq3 * t831 + dq4 * t833 + dq5 * t834);
-    let t926 = u[3] - p.g * p.m6 * p.r6z * t2 * t7 * t9 * t11
-        - p.g * p.m6 * p.r6z * t3 * t6 * t9 * t11
+            * (t372 + dq1 * t379 + dq2 * t383 + dq3 * t384 + dq4 * t385
+                + dq5 * (-t261 - t262 - p.d4 * p.m6 * p.r6z * t4 * t7))
+        - dq6 * (t373 + t374 + t375 + t376 + dq1 * t380) - t425 * t447 - t431 * t448;
+    let t450 = u[3] - p.g * p.m6 * p.r6z * t5 * t7 * t14
         - dq1
-            * (dq1
-                * (p.m6 * (-p.r6z * t11 * t13 * t312 - p.r6z * t11 * t12 * t315)
-                    - 0.5 * t450 - t451 - t452 - 0.5 * t464 - t465 - t466 - t467
-                    - 0.5 * t477 - t478 - t479 - t480) + dq2 * t835 + dq3 * t836
-                + dq5 * t837 + dq6 * t838)
+            * (dq1 * (-t221 - 0.5 * t223 - 0.5 * t224 - t225) + dq2 * t386 + dq3 * t387
+                + dq5 * t388 + dq6 * t389)
         - dq2
-            * (dq1 * t835
-                + dq2
-                    * (t684 - 0.5 * t682 - t683 - 0.5 * t685 - t686 + t687 - t688
-                        - 0.5 * t689 - t690 - t691 - t692
-                        + p.m6 * (-p.r6z * t11 * t13 * t527 - p.r6z * t11 * t12 * t530))
-                + dq3 * t839 + dq5 * t840 + dq6 * t841)
-        - dq3
-            * (dq1 * t836 + dq2 * t839
-                + dq3
-                    * (t684 - t683 - t686 + t687 - t688 - t690 - t691 - t692 - 0.5 * t743
-                        - 0.5 * t745 - 0.5 * t746) + dq5 * t842 + dq6 * t843)
-        - dq4 * (dq5 * t844 + dq6 * t845)
+            * (dq1 * t386 + dq2 * (-t216 - 0.5 * t219 - 0.5 * t220 - t221) + t391
+                + dq5 * t392 + t394)
+        - dq3 * (t391 + t394 + dq1 * t387 + dq2 * t390 + dq5 * t395)
+        - dq4 * (dq5 * t6 * t7 * t54 + 0.5 * dq6 * t7 * t7 * t244)
         - dq5
-            * (dq1 * t837 + dq2 * t840 + dq3 * t842 + dq4 * t844
-                + dq5 * (p.i6yy * t10 * t12 * t13 - p.i6xx * t10 * t12 * t13)
-                + dq6 * t846)
-        - dq6 * (dq1 * t838 + dq2 * t841 + dq3 * t843 + dq4 * t845 + dq5 * t846);
-    let t927 = p.g * p.m6 * p.r6z * t2 * t6 * t11
-        + p.g * p.m6 * p.r6z * t2 * t7 * t8 * t10
-        + p.g * p.m6 * p.r6z * t3 * t6 * t8 * t10 - p.g * p.m6 * p.r6z * t3 * t7 * t11
-        + u[4]
+            * (dq1 * t388 + dq2 * t392 + dq3 * t395 + t396 + dq5 * t6 * t8 * t9 * t64
+                + dq6 * t397)
+        - dq6 * (dq1 * t389 + dq2 * t393 + dq3 * t393 + 0.5 * t398 + dq5 * t397)
+        - t426 * t447 - t432 * t448 - t437 * t449;
+    let t451 = u[4] - p.g * p.m6 * p.r6z * t194
         - dq1
-            * (dq1
-                * (p.m6 * (p.r6z * t13 * t315 - p.r6z * t12 * t312) - 0.5 * t487 - t488
-                    - t489 - 0.5 * t499 - t500 - t501 - t502) + dq2 * t847 + dq3 * t848
-                + dq4 * t849 + dq6 * t850)
+            * (dq1 * (t236 - 0.5 * t226 - 0.5 * t239 - 0.5 * t240 - 0.5 * t241)
+                + dq2 * t399 + dq3 * t400 + dq4 * t401 + dq6 * t402)
         - dq2
-            * (dq1 * t847
-                + dq2
-                    * (t694 - 0.5 * t693 - t695 - 0.5 * t696 - t697 + t698 - t699
-                        + p.m6 * (p.r6z * t13 * t530 - p.r6z * t12 * t527)) + dq3 * t851
-                + dq4 * t852 + dq6 * t853)
+            * (dq1 * t399 + dq2 * (t230 - 0.5 * t233 - 0.5 * t329 + t330) + dq3 * t403
+                + dq4 * t404 + t406)
         - dq3
-            * (dq1 * t848 + dq2 * t851
-                + dq3 * (t694 - t695 - t697 + t698 - t699 - 0.5 * t748 - 0.5 * t749)
-                + dq4 * t854 + dq6 * t855)
-        - dq4
-            * (dq1 * t849 + dq2 * t852 + dq3 * t854
-                + dq4 * (t780 - t777 - t778 - t779 - t781 + t782 + t783) + dq6 * t856)
-        - dq5 * dq6 * t857
-        - dq6 * (dq1 * t850 + dq2 * t853 + dq3 * t855 + dq4 * t856 + dq5 * t857);
-    let t928 = u[5]
-        - dq1
-            * (dq1 * (-0.5 * t509 - t510 - t511) + dq2 * t858 + dq3 * t859 + dq4 * t860
-                + dq5 * t861)
-        - dq2
-            * (dq1 * t858 + dq2 * (-0.5 * t700 - t701 - t702) + dq3 * t862 + dq4 * t863
-                + dq5 * t864)
-        - dq3
-            * (dq1 * t859 + dq2 * t862 + dq3 * (-t701 - t702 - 0.5 * t750) + dq4 * t865
-                + dq5 * t866)
-        - dq4 * (dq1 * t860 + dq2 * t863 + dq3 * t865 + dq4 * (t785 - t784) + dq5 * t867)
-        - dq5
-            * (dq1 * t861 + dq2 * t864 + dq3 * t866 + dq4 * t867 + dq5 * (t792 - t791));
+            * (t406 + dq1 * t400 + dq2 * t403 + dq3 * (t230 - 0.5 * t233 + t330)
+                + dq4 * t407)
+        - dq4 * (dq1 * t401 - t396 + dq2 * t404 + dq3 * t407 + dq6 * t408)
+        - dq5 * dq6 * t409
+        - dq6 * (dq1 * t402 + dq2 * t405 + dq3 * t405 + dq4 * t408 + dq5 * t409)
+        - t427 * t447 - t433 * t448 - t438 * t449 - t442 * t450;
+    let t452 = (1.0
+        / (p.i6zz - t422 * t428 * t428 - t429 * t434 * t434 - t435 * t439 * t439
+            - t440 * t443 * t443 - t444 * t446 * t446))
+        * (u[5]
+            - dq1
+                * (dq1 * (-0.5 * t245 - 0.5 * t253 - 0.5 * t254) + dq2 * t410
+                    + dq3 * t411 + dq4 * t412 + dq5 * t413)
+            - dq2 * (dq1 * t410 + t415 + t416 + t418 + t420)
+            - dq3 * (t415 + t416 + t418 + t420 + dq1 * t411)
+            - dq4 * (dq1 * t412 - 0.5 * t398 + dq2 * t417 + dq3 * t417 + dq5 * t421)
+            - dq5
+                * (dq1 * t413 + dq2 * t419 + dq3 * t419 + dq4 * t421
+                    + dq5 * (t242 - t243)) - t428 * t447 - t434 * t448 - t439 * t449
+            - t443 * t450 - t446 * t451);
+    let t453 = t445 * t451 - t446 * t452;
+    let t454 = t441 * t450 - t442 * t453 - t443 * t452;
+    let t455 = t436 * t449 - t437 * t454 - t438 * t453 - t439 * t452;
+    let t456 = t430 * t448 - t431 * t455 - t432 * t454 - t433 * t453 - t434 * t452;
     [
         dq1,
         dq2,
@@ -4652,29 +2378,19 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         dq4,
         dq5,
         dq6,
-        (t873 + t875 * t893 * t893 + t881 * t894 * t894 + t886 * t896 * t896
-            + t890 * t899 * t899 + t892 * t903 * t903) * t923 + t908 * t924 + t909 * t925
-            + t910 * t926 + t911 * t927 + t912 * t928,
-        t908 * t923
-            + (t875 + t881 * t895 * t895 + t886 * t897 * t897 + t890 * t900 * t900
-                + t892 * t904 * t904) * t924 + t913 * t925 + t914 * t926 + t915 * t927
-            + t916 * t928,
-        t909 * t923 + t913 * t924
-            + (t881 + t886 * t898 * t898 + t890 * t901 * t901 + t892 * t905 * t905)
-                * t925 + t917 * t926 + t918 * t927 + t919 * t928,
-        t910 * t923 + t914 * t924 + t917 * t925
-            + (t886 + t890 * t902 * t902 + t892 * t906 * t906) * t926 + t920 * t927
-            + t921 * t928,
-        t911 * t923 + t915 * t924 + t918 * t925 + t920 * t926
-            + (t890 + t892 * t907 * t907) * t927 + t922 * t928,
-        t912 * t923 + t916 * t924 + t919 * t925 + t921 * t926 + t922 * t927 + t892 * t928,
+        t423 * t447 - t424 * t456 - t425 * t455 - t426 * t454 - t427 * t453
+            - t428 * t452,
+        t456,
+        t455,
+        t454,
+        t453,
+        t452,
     ]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
 ///
 /// `s` and the result are packed row-major upper triangles (S11, S12, …, S66, the order of eq. 32).
 pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RICCATI] {
-    let q1 = x[0];
     let q2 = x[1];
     let q3 = x[2];
     let q4 = x[3];
@@ -4764,1870 +2480,1009 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let s11_11 = s[75];
     let s11_12 = s[76];
     let s12_12 = s[77];
-    let t0 = q1.cos();
-    let t1 = q1.sin();
-    let t2 = q2.cos();
-    let t3 = q2.sin();
-    let t4 = p.a2 * t2;
-    let t5 = p.a2 * t3;
-    let t6 = q3.cos();
-    let t7 = q3.sin();
-    let t8 = q4.cos();
-    let t9 = q4.sin();
-    let t10 = q5.cos();
-    let t11 = q5.sin();
-    let t12 = q6.cos();
-    let t13 = q6.sin();
-    let t14 = p.a2 * t0 * t2;
-    let t15 = p.a2 * t1 * t2;
-    let t16 = t2 * t6 - t3 * t7;
-    let t17 = t2 * t7;
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = t0 * t2;
+    let t11 = t1 * t3;
+    let t12 = t0 * t3;
+    let t13 = t1 * t2;
+    let t14 = t2 * t4 * t6;
+    let t15 = t3 * t7;
+    let t16 = t14 - t15;
+    let t17 = t2 * t4 * t7;
     let t18 = t3 * t6;
     let t19 = -t17 - t18;
-    let t20 = p.a3 * t2 * t6;
-    let t21 = p.a3 * t3 * t7;
-    let t22 = t17 + t18;
-    let t23 = p.a3 * t3 * t6;
-    let t24 = p.a3 * t2 * t7;
-    let t25 = t5 + t23 + t24;
-    let t26 = t0 * t2 * t6;
-    let t27 = t0 * t3 * t7;
-    let t28 = t26 - t27;
-    let t29 = -t0 * t2 * t7 - t0 * t3 * t6;
-    let t30 = p.d3 * t1;
-    let t31 = p.a3 * t0 * t2 * t6;
-    let t32 = p.a3 * t0 * t3 * t7;
-    let t33 = t14 + t30 + t31 - t32;
-    let t34 = t1 * t2 * t6;
-    let t35 = t1 * t3 * t7;
-    let t36 = t34 - t35;
-    let t37 = t1 * t2 * t7;
-    let t38 = t1 * t3 * t6;
-    let t39 = -t37 - t38;
-    let t40 = p.d3 * t0;
-    let t41 = p.a3 * t1 * t2 * t6;
-    let t42 = p.a3 * t1 * t3 * t7;
-    let t43 = t15 - t40 + t41 - t42;
-    let t44 = t2 * t6 * t8 - t3 * t7 * t8;
-    let t45 = t2 * t6 * t9;
-    let t46 = t3 * t7 * t9;
-    let t47 = t45 - t46;
-    let t48 = p.d4 * t2 * t7;
-    let t49 = p.d4 * t3 * t6;
-    let t50 = t4 + t20 - t21 - t48 - t49;
-    let t51 = t3 * t6 * t8;
-    let t52 = t2 * t7 * t8;
-    let t53 = t51 + t52;
-    let t54 = t3 * t6 * t9;
-    let t55 = t2 * t7 * t9;
-    let t56 = t54 + t55;
-    let t57 = p.d4 * t2 * t6;
-    let t58 = p.d4 * t3 * t7;
-    let t59 = t5 + t23 + t24 + t57 - t58;
-    let t60 = t1 * t9;
-    let t61 = t0 * t2 * t6 * t8;
-    let t62 = t0 * t3 * t7 * t8;
-    let t63 = t61 - t60 - t62;
-    let t64 = t1 * t8;
-    let t65 = t0 * t2 * t6 * t9;
-    let t66 = t0 * t3 * t7 * t9;
-    let t67 = t64 + t65 - t66;
-    let t68 = t14 + t30 + t31 - t32 - p.d4 * t0 * t2 * t7 - p.d4 * t0 * t3 * t6;
-    let t69 = t0 * t9;
-    let t70 = t1 * t2 * t6 * t8;
-    let t71 = t1 * t3 * t7 * t8;
-    let t72 = t69 + t70 - t71;
-    let t73 = t0 * t8;
-    let t74 = t1 * t2 * t6 * t9;
-    let t75 = t1 * t3 * t7 * t9;
-    let t76 = t74 - t73 - t75;
-    let t77 = p.d4 * t1 * t2 * t7;
-    let t78 = p.d4 * t1 * t3 * t6;
-    let t79 = t15 - t40 + t41 - t42 - t77 - t78;
-    let t80 = t2 * t6 * t8 * t10;
-    let t81 = t2 * t7 * t11;
-    let t82 = t3 * t6 * t11;
-    let t83 = t3 * t7 * t8 * t10;
-    let t84 = t80 - t81 - t82 - t83;
-    let t85 = t46 - t45;
-    let t86 = t3 * t7 * t8 * t11 - t2 * t6 * t8 * t11 - t2 * t7 * t10 - t3 * t6 * t10;
-    let t87 = t2 * t6 * t11;
-    let t88 = t2 * t7 * t8 * t10;
-    let t89 = t3 * t6 * t8 * t10;
-    let t90 = t3 * t7 * t11;
-    let t91 = t87 + t88 + t89 - t90;
-    let t92 = -t54 - t55;
-    let t93 = t2 * t6 * t10;
-    let t94 = t2 * t7 * t8 * t11;
-    let t95 = t3 * t6 * t8 * t11;
-    let t96 = t3 * t7 * t10;
-    let t97 = t93 - t94 - t95 - t96;
-    let t98 = t1 * t9 * t10;
-    let t99 = t0 * t2 * t6 * t8 * t10;
-    let t100 = t0 * t2 * t7 * t11;
-    let t101 = t0 * t3 * t6 * t11;
-    let t102 = t0 * t3 * t7 * t8 * t10;
-    let t103 = t99 - t98 - t100 - t101 - t102;
-    let t104 = t66 - t64 - t65;
-    let t105 = t1 * t9 * t11 - t0 * t2 * t6 * t8 * t11 - t0 * t2 * t7 * t10
-        - t0 * t3 * t6 * t10 + t0 * t3 * t7 * t8 * t11;
-    let t106 = t0 * t9 * t10;
-    let t107 = t1 * t2 * t6 * t8 * t10;
-    let t108 = t1 * t2 * t7 * t11;
-    let t109 = t1 * t3 * t6 * t11;
-    let t110 = t1 * t3 * t7 * t8 * t10;
-    let t111 = t106 + t107 - t108 - t109 - t110;
-    let t112 = t73 - t74 + t75;
-    let t113 = t0 * t9 * t11;
-    let t114 = t1 * t2 * t6 * t8 * t11;
-    let t115 = t1 * t2 * t7 * t10;
-    let t116 = t1 * t3 * t6 * t10;
-    let t117 = t1 * t3 * t7 * t8 * t11;
-    let t118 = t117 - t113 - t114 - t115 - t116;
-    let t119 = t9 * t10 * t12;
-    let t120 = t8 * t13;
-    let t121 = t119 + t120;
-    let t122 = -t119 - t120;
-    let t123 = t9 * t10 * t13 - t8 * t12;
-    let t124 = t2 * t6 * t8 * t10 * t12;
-    let t125 = t2 * t6 * t9 * t13;
-    let t126 = t2 * t7 * t11 * t12;
-    let t127 = t3 * t6 * t11 * t12;
-    let t128 = t3 * t7 * t8 * t10 * t12;
-    let t129 = t3 * t7 * t9 * t13;
-    let t130 = t124 - t125 - t126 - t127 - t128 + t129;
-    let t131 = t2 * t7 * t11 * t13 - t2 * t6 * t8 * t10 * t13 - t2 * t6 * t9 * t12
-        + t3 * t6 * t11 * t13 + t3 * t7 * t8 * t10 * t13 + t3 * t7 * t9 * t12;
-    let t132 = t2 * t6 * t11 * t12;
-    let t133 = t2 * t7 * t8 * t10 * t12;
-    let t134 = t2 * t7 * t9 * t13;
-    let t135 = t3 * t6 * t8 * t10 * t12;
-    let t136 = t3 * t6 * t9 * t13;
-    let t137 = t3 * t7 * t11 * t12;
-    let t138 = t132 + t133 - t134 + t135 - t136 - t137;
-    let t139 = t2 * t6 * t11 * t13;
-    let t140 = t2 * t7 * t8 * t10 * t13;
-    let t141 = t2 * t7 * t9 * t12;
-    let t142 = t3 * t6 * t8 * t10 * t13;
-    let t143 = t3 * t6 * t9 * t12;
-    let t144 = t3 * t7 * t11 * t13;
-    let t145 = t144 - t139 - t140 - t141 - t142 - t143;
-    let t146 = t0 * t2 * t6 * t8 * t10 * t12;
-    let t147 = t0 * t2 * t6 * t9 * t13;
-    let t148 = t0 * t2 * t7 * t11 * t12;
-    let t149 = t0 * t3 * t6 * t11 * t12;
-    let t150 = t0 * t3 * t7 * t8 * t10 * t12;
-    let t151 = t0 * t3 * t7 * t9 * t13;
-    let t152 = t1 * t8 * t13;
-    let t153 = t1 * t9 * t10 * t12;
-    let t154 = t146 - t147 - t148 - t149 - t150 + t151 - t152 - t153;
-    let t155 = t0 * t2 * t7 * t11 * t13 - t0 * t2 * t6 * t8 * t10 * t13
-        - t0 * t2 * t6 * t9 * t12 + t0 * t3 * t6 * t11 * t13
-        + t0 * t3 * t7 * t8 * t10 * t13 + t0 * t3 * t7 * t9 * t12 - t1 * t8 * t12
-        + t1 * t9 * t10 * t13;
-    let t156 = t0 * t8 * t13;
-    let t157 = t0 * t9 * t10 * t12;
-    let t158 = t1 * t2 * t6 * t8 * t10 * t12;
-    let t159 = t1 * t2 * t6 * t9 * t13;
-    let t160 = t1 * t2 * t7 * t11 * t12;
-    let t161 = t1 * t3 * t6 * t11 * t12;
-    let t162 = t1 * t3 * t7 * t8 * t10 * t12;
-    let t163 = t1 * t3 * t7 * t9 * t13;
-    let t164 = t156 + t157 + t158 - t159 - t160 - t161 - t162 + t163;
-    let t165 = t0 * t8 * t12;
-    let t166 = t0 * t9 * t10 * t13;
-    let t167 = t1 * t2 * t6 * t8 * t10 * t13;
-    let t168 = t1 * t2 * t6 * t9 * t12;
-    let t169 = t1 * t2 * t7 * t11 * t13;
-    let t170 = t1 * t3 * t6 * t11 * t13;
-    let t171 = t1 * t3 * t7 * t8 * t10 * t13;
-    let t172 = t1 * t3 * t7 * t9 * t12;
-    let t173 = t165 - t166 - t167 - t168 + t169 + t170 + t171 + t172;
-    let t174 = p.a2 + p.r2x;
-    let t175 = p.r2y * t3 - t4 - p.r2x * t2;
-    let t176 = t29 * t33;
-    let t177 = t39 * t43;
-    let t178 = t16 * t25;
-    let t179 = p.a2 * t7;
-    let t180 = p.r3x + t28 * t33 + t36 * t43 + t22 * t25;
-    let t181 = p.r3z - t179;
-    let t182 = p.d3 * t2 * t6;
-    let t183 = p.d3 * t3 * t7;
-    let t184 = p.r3y * t2 * t6;
-    let t185 = p.r3y * t3 * t7;
-    let t186 = t182 - t183 - t184 + t185;
-    let t187 = t16 * t180 - t22 * t181;
-    let t188 = p.r3y * t2 * t7 - p.d3 * t2 * t7 - p.d3 * t3 * t6 + p.r3y * t3 * t6;
-    let t189 = p.a2 * t6;
-    let t190 = p.a3 + t189;
-    let t191 = p.a3 + p.r3x + t189;
-    let t192 = t179 - p.r3z;
-    let t193 = p.a3 + p.r3x;
-    let t194 = t63 * t68 + t72 * t79 + t53 * t59;
-    let t195 = t67 * t68 + t76 * t79 + t56 * t59;
-    let t196 = p.r4y + t29 * t68 + t39 * t79 + t16 * t59;
-    let t197 = t16 * t195 - t56 * t196;
-    let t198 = t56 * t194 - t53 * t195;
-    let t199 = t53 * t196;
-    let t200 = t16 * t194;
-    let t201 = t199 - t200;
-    let t202 = p.d4 * t8;
-    let t203 = p.r4y * t8;
-    let t204 = p.a2 * t7 * t8 - t202 - t203;
-    let t205 = p.a2 * t7 * t9;
-    let t206 = p.d4 * t9;
-    let t207 = p.r4y * t9;
-    let t208 = t205 - t206 - t207;
-    let t209 = -t202 - t203;
-    let t210 = -t206 - t207;
-    let t211 = p.i4xx * t9 * t53;
-    let t212 = p.i4zz * t8 * t56;
-    let t213 = p.i4xx * t9 * t9;
-    let t214 = p.i4zz * t8 * t8;
-    let t215 = t59 * t91;
-    let t216 = t68 * t103 + t79 * t111 + t215;
-    let t217 = t68 * t104 + t79 * t112 + t59 * t92;
-    let t218 = t68 * t105;
-    let t219 = t79 * t118;
-    let t220 = t59 * t97;
-    let t221 = t218 + t219 + t220;
-    let t222 = t92 * t221;
-    let t223 = t97 * t217;
-    let t224 = t222 - t223;
-    let t225 = t97 * t216 - t91 * t221;
-    let t226 = t91 * t217 - t92 * t216;
-    let t227 = p.d3 * t9 * t10;
-    let t228 = t215 + t50 * t84 - t227;
-    let t229 = -p.d3 * t8 - p.a2 * t6 * t9 - p.a3 * t9;
-    let t230 = t50 * t86;
-    let t231 = p.d3 * t9 * t11;
-    let t232 = t220 + t230 + t231;
-    let t233 = t8 * t232;
-    let t234 = t9 * t11 * t229;
-    let t235 = -t233 - t234;
-    let t236 = t9 * t11 * t228 + t9 * t10 * t232;
-    let t237 = t9 * t10 * t229;
-    let t238 = t8 * t228 - t237;
-    let t239 = p.a3 * t11;
-    let t240 = p.d4 * t8 * t10;
-    let t241 = t239 - t240;
-    let t242 = p.a3 * t10 + p.d4 * t8 * t11;
-    let t243 = p.i5yy * t8;
-    let t244 = p.i5xx * t9 * t10 * t91;
-    let t245 = p.i5yy * t8 * t92;
-    let t246 = p.i5zz * t9 * t11 * t97;
-    let t247 = p.i5xx * t9 * t9 * t10 * t10;
-    let t248 = p.i5yy * t8 * t8;
-    let t249 = p.i5zz * t9 * t9 * t11 * t11;
-    let t250 = p.i5xx * t9 * t10 * t11;
-    let t251 = p.i5zz * t9 * t10 * t11;
-    let t252 = t242 * t242;
-    let t253 = t59 * t138;
-    let t254 = t68 * t154 + t79 * t164 + t253;
-    let t255 = t59 * t145;
-    let t256 = t68 * t155 + t79 * t173 + t255;
-    let t257 = p.r6z + t218 + t219 + t220;
-    let t258 = t145 * t257;
-    let t259 = t97 * t256;
-    let t260 = t258 - t259;
-    let t261 = t97 * t254 - t138 * t257;
-    let t262 = t138 * t256 - t145 * t254;
-    let t263 = t253 + t50 * t130 + p.d3 * t122;
-    let t264 = t255 + t50 * t131 + p.d3 * t123;
-    let t265 = p.r6z + t220 + t230 + t231;
-    let t266 = t123 * t265;
-    let t267 = t9 * t11 * t264;
-    let t268 = t266 - t267;
-    let t269 = t9 * t11 * t263 - t122 * t265;
-    let t270 = t122 * t264 - t123 * t263;
-    let t271 = p.a3 * t11 * t12;
-    let t272 = p.d4 * t8 * t10 * t12;
-    let t273 = p.d4 * t9 * t13;
-    let t274 = p.r6z * t8 * t12;
-    let t275 = p.r6z * t9 * t10 * t13;
-    let t276 = t271 - t272 + t273 - t274 + t275;
-    let t277 = p.d4 * t8 * t10 * t13 - p.a3 * t11 * t13 + p.d4 * t9 * t12
-        + p.r6z * t8 * t13 + p.r6z * t9 * t10 * t12;
-    let t278 = p.i6zz * t9 * t11;
-    let t279 = p.i6xx * t122 * t138;
-    let t280 = p.i6yy * t123 * t145;
-    let t281 = p.i6zz * t9 * t11 * t97;
-    let t282 = p.i6xx * t122 * t122;
-    let t283 = p.i6yy * t123 * t123;
-    let t284 = p.i6zz * t9 * t9 * t11 * t11;
-    let t285 = p.i6zz * t9 * t10 * t11;
-    let t286 = p.m2 * (-p.r2y * p.r2z * t2 - p.r2z * t3 * t174)
-        + p.m3 * (t186 * t192 + t188 * t191)
-        + p.m4 * (t197 * t204 + t190 * t198 + t201 * t208) - t211 + t212
-        + p.m5 * (t224 * t235 + t225 * t236 + t226 * t238) - t244 - t245 + t246
-        + p.m6 * (t260 * t268 + t261 * t269 + t262 * t270) + t279 + t280 + t281;
-    let t287 = p.m3 * (t188 * t193 - p.r3z * t186) - t211 + t212
-        + p.m4 * (t197 * t209 + p.a3 * t198 + t201 * t210) - t244 - t245 + t246
-        + p.m5 * (t224 * t241 + p.d4 * t9 * t225 + t226 * t242) + t279 + t280 + t281
-        + p.m6 * (t260 * t276 + t261 * t277 + t242 * t262);
-    let t288 = p.i4yy * t16 + p.i5xx * t11 * t91 + p.i5zz * t10 * t97
-        + p.m6 * (-p.r6z * t11 * t13 * t260 - p.r6z * t11 * t12 * t261)
-        + p.i6xx * t11 * t12 * t138 - p.i6yy * t11 * t13 * t145 + p.i6zz * t10 * t97;
-    let t289 = p.m6 * (p.r6z * t13 * t261 - p.r6z * t12 * t260) - p.i5yy * t92
-        - p.i6xx * t13 * t138 - p.i6yy * t12 * t145;
-    let t290 = p.i6zz * t2 * t6 * t10 - p.i6zz * t2 * t7 * t8 * t11
-        - p.i6zz * t3 * t6 * t8 * t11 - p.i6zz * t3 * t7 * t10;
-    let t291 = t35 - t34;
-    let t292 = t68 * t112;
-    let t293 = t40 - t15 - t41 + t42 + t77 + t78;
-    let t294 = t68 * t76;
-    let t295 = t292 + t67 * t293 + t67 * t79 + t294;
-    let t296 = t68 * (t37 + t38) + t29 * t293 + t29 * t79 + t39 * t68;
-    let t297 = t16 * t295 - t56 * t296;
-    let t298 = t71 - t69 - t70;
-    let t299 = t68 * t298 + t63 * t293 + t63 * t79 + t68 * t72;
-    let t300 = t56 * t299 - t53 * t295;
-    let t301 = t53 * t296 - t16 * t299;
-    let t302 = t105 * t293 + t68 * (t113 + t114 + t115 + t116 - t117) + t68 * t118
-        + t79 * t105;
-    let t303 = t292 + t294 + t104 * t293 + t79 * t104;
-    let t304 = t92 * t302 - t97 * t303;
-    let t305 = t108 - t106 - t107 + t109 + t110;
-    let t306 = t103 * t293 + t68 * t305 + t68 * t111 + t79 * t103;
-    let t307 = t97 * t306 - t91 * t302;
-    let t308 = t91 * t303 - t92 * t306;
-    let t309 = t155 * t293
-        + t68 * (t166 - t165 + t167 + t168 - t169 - t170 - t171 - t172) + t68 * t173
-        + t79 * t155;
-    let t310 = t145 * t302 - t97 * t309;
-    let t311 = t159 - t156 - t157 - t158 + t160 + t161 + t162 - t163;
-    let t312 = t154 * t293 + t68 * t311 + t68 * t164 + t79 * t154;
-    let t313 = t97 * t312 - t138 * t302;
-    let t314 = t138 * t309 - t145 * t312;
-    let t315 = p.m2 * t175 * (t5 + p.r2x * t3 + p.r2y * t2);
-    let t316 = p.i2xx * t2 * t3;
-    let t317 = p.i2yy * t2 * t3;
-    let t318 = t186 * t188;
-    let t319 = t19 * t180;
-    let t320 = p.a2 * t0 * t3;
-    let t321 = p.a3 * t0 * t3 * t6;
-    let t322 = p.a3 * t0 * t2 * t7;
-    let t323 = p.a2 * t1 * t3;
-    let t324 = p.a3 * t1 * t3 * t6;
-    let t325 = p.a3 * t1 * t2 * t7;
-    let t326 = t16 * t181;
-    let t327 = t183 - t182 + t184 - t185;
-    let t328 = t188 * t327;
-    let t329 = p.m3
-        * (2.0 * t318
-            + 2.0 * t187
-                * (t319
-                    + t16
-                        * (t176 + t177 + t178 + t28 * (-t320 - t321 - t322)
-                            + t36 * (-t323 - t324 - t325) + (t4 + t20 - t21) * t22)
-                    - t326) + 2.0 * t328);
-    let t330 = p.i3xx * t16 * t22;
-    let t331 = p.i3zz * t16 * t19;
-    let t332 = t19 * t195;
-    let t333 = t0 * t3 * t6 * t9;
-    let t334 = t0 * t2 * t7 * t9;
-    let t335 = t68 * (-t333 - t334);
-    let t336 = p.d4 * t0 * t3 * t7;
-    let t337 = p.d4 * t0 * t2 * t6;
-    let t338 = t336 - t320 - t321 - t322 - t337;
-    let t339 = t1 * t3 * t6 * t9;
-    let t340 = t1 * t2 * t7 * t9;
-    let t341 = t79 * (-t339 - t340);
-    let t342 = p.d4 * t1 * t3 * t7;
-    let t343 = p.d4 * t1 * t2 * t6;
-    let t344 = t342 - t323 - t324 - t325 - t343;
-    let t345 = t47 * t59;
-    let t346 = t335 + t67 * t338 + t341 + t76 * t344 + t345 + t50 * t56;
-    let t347 = t47 * t196;
-    let t348 = t68 * (t27 - t26);
-    let t349 = t79 * t291;
-    let t350 = t19 * t59;
-    let t351 = t348 + t29 * t338 + t349 + t39 * t344 + t350 + t16 * t50;
-    let t352 = t332 + t16 * t346 - t347 - t56 * t351;
-    let t353 = t47 * t194;
-    let t354 = t68 * (-t0 * t3 * t6 * t8 - t0 * t2 * t7 * t8);
-    let t355 = t79 * (-t1 * t3 * t6 * t8 - t1 * t2 * t7 * t8);
-    let t356 = t44 * t59;
-    let t357 = t354 + t63 * t338 + t355 + t72 * t344 + t356 + t50 * t53;
-    let t358 = t44 * t195;
-    let t359 = t353 + t56 * t357 - t358 - t53 * t346;
-    let t360 = t44 * t196;
-    let t361 = t19 * t194;
-    let t362 = t360 + t53 * t351 - t361 - t16 * t357;
-    let t363 = p.m4 * (2.0 * t197 * t352 + 2.0 * t198 * t359 + 2.0 * t201 * t362);
-    let t364 = p.i4xx * t44 * t53;
-    let t365 = p.i4yy * t16 * t19;
-    let t366 = p.i4zz * t47 * t56;
-    let t367 = t85 * t221;
-    let t368 = t68
-        * (t0 * t3 * t6 * t8 * t11 + t0 * t3 * t7 * t10 - t0 * t2 * t6 * t10
-            + t0 * t2 * t7 * t8 * t11);
-    let t369 = t79
-        * (t1 * t3 * t6 * t8 * t11 + t1 * t3 * t7 * t10 - t1 * t2 * t6 * t10
-            + t1 * t2 * t7 * t8 * t11);
-    let t370 = t50 * t97;
-    let t371 = t59 * t86;
-    let t372 = t105 * t338 + t368 + t118 * t344 + t369 + t370 + t371;
-    let t373 = t86 * t217;
-    let t374 = t68 * (t333 + t334);
-    let t375 = t79 * (t339 + t340);
-    let t376 = t59 * t85;
-    let t377 = t104 * t338 + t374 + t112 * t344 + t375 + t50 * t92 + t376;
-    let t378 = t367 + t92 * t372 - t373 - t97 * t377;
-    let t379 = t86 * t216;
-    let t380 = t68
-        * (t0 * t3 * t7 * t11 - t0 * t3 * t6 * t8 * t10 - t0 * t2 * t6 * t11
-            - t0 * t2 * t7 * t8 * t10);
-    let t381 = t79
-        * (t1 * t3 * t7 * t11 - t1 * t3 * t6 * t8 * t10 - t1 * t2 * t6 * t11
-            - t1 * t2 * t7 * t8 * t10);
-    let t382 = t50 * t91;
-    let t383 = t59 * t84;
-    let t384 = t103 * t338 + t380 + t111 * t344 + t381 + t382 + t383;
-    let t385 = t84 * t221;
-    let t386 = t379 + t97 * t384 - t385 - t91 * t372;
-    let t387 = t84 * t217;
-    let t388 = t85 * t216;
-    let t389 = t387 + t91 * t377 - t388 - t92 * t384;
-    let t390 = p.m5 * (2.0 * t224 * t378 + 2.0 * t225 * t386 + 2.0 * t226 * t389);
-    let t391 = p.i5xx * t84 * t91;
-    let t392 = p.i5yy * t85 * t92;
-    let t393 = p.i5zz * t86 * t97;
-    let t394 = t131 * t257;
-    let t395 = t86 * t256;
-    let t396 = t68
-        * (t0 * t3 * t6 * t8 * t10 * t13 + t0 * t3 * t6 * t9 * t12
-            - t0 * t3 * t7 * t11 * t13 + t0 * t2 * t6 * t11 * t13
-            + t0 * t2 * t7 * t8 * t10 * t13 + t0 * t2 * t7 * t9 * t12);
-    let t397 = t79
-        * (t1 * t3 * t6 * t8 * t10 * t13 + t1 * t3 * t6 * t9 * t12
-            - t1 * t3 * t7 * t11 * t13 + t1 * t2 * t6 * t11 * t13
-            + t1 * t2 * t7 * t8 * t10 * t13 + t1 * t2 * t7 * t9 * t12);
-    let t398 = t50 * t145;
-    let t399 = t59 * t131;
-    let t400 = t155 * t338 + t396 + t173 * t344 + t397 + t398 + t399;
-    let t401 = t394 + t145 * t372 - t395 - t97 * t400;
-    let t402 = t86 * t254;
-    let t403 = t68
-        * (t0 * t3 * t6 * t9 * t13 - t0 * t3 * t6 * t8 * t10 * t12
-            + t0 * t3 * t7 * t11 * t12 - t0 * t2 * t6 * t11 * t12
-            - t0 * t2 * t7 * t8 * t10 * t12 + t0 * t2 * t7 * t9 * t13);
-    let t404 = t79
-        * (t1 * t3 * t6 * t9 * t13 - t1 * t3 * t6 * t8 * t10 * t12
-            + t1 * t3 * t7 * t11 * t12 - t1 * t2 * t6 * t11 * t12
-            - t1 * t2 * t7 * t8 * t10 * t12 + t1 * t2 * t7 * t9 * t13);
-    let t405 = t50 * t138;
-    let t406 = t59 * t130;
-    let t407 = t154 * t338 + t403 + t164 * t344 + t404 + t405 + t406;
-    let t408 = t130 * t257;
-    let t409 = t402 + t97 * t407 - t408 - t138 * t372;
-    let t410 = t130 * t256;
-    let t411 = t131 * t254;
-    let t412 = t410 + t138 * t400 - t411 - t145 * t407;
-    let t413 = p.m6 * (2.0 * t260 * t401 + 2.0 * t261 * t409 + 2.0 * t262 * t412);
-    let t414 = p.i6xx * t130 * t138;
-    let t415 = p.i6yy * t131 * t145;
-    let t416 = p.i6zz * t86 * t97;
-    let t417 = p.m3
-        * (2.0 * t318 + 2.0 * t328
-            + 2.0 * t187
-                * (t319 - t326
-                    + t16
-                        * (t176 + t177 + t178 + t28 * (-t321 - t322)
-                            + t36 * (-t324 - t325) + t22 * (t20 - t21))
-                    + p.a2 * t6 * t22));
-    let t418 = t336 - t321 - t322 - t337;
-    let t419 = t342 - t324 - t325 - t343;
-    let t420 = t20 - t21 - t48 - t49;
-    let t421 = t335 + t341 + t345 + t67 * t418 + t76 * t419 + t56 * t420;
-    let t422 = t348 + t349 + t350 + t29 * t418 + t39 * t419 + t16 * t420;
-    let t423 = t332 - t347 + t16 * t421 - t56 * t422;
-    let t424 = t354 + t355 + t356 + t63 * t418 + t72 * t419 + t53 * t420;
-    let t425 = t353 - t358 + t56 * t424 - t53 * t421;
-    let t426 = t360 - t361 + t53 * t422 - t16 * t424;
-    let t427 = p.m4 * (2.0 * t197 * t423 + 2.0 * t198 * t425 + 2.0 * t201 * t426);
-    let t428 = t97 * t420;
-    let t429 = t368 + t369 + t371 + t105 * t418 + t118 * t419 + t428;
-    let t430 = t374 + t375 + t376 + t104 * t418 + t112 * t419 + t92 * t420;
-    let t431 = t367 - t373 + t92 * t429 - t97 * t430;
-    let t432 = t91 * t420;
-    let t433 = t380 + t381 + t383 + t103 * t418 + t111 * t419 + t432;
-    let t434 = t379 - t385 + t97 * t433 - t91 * t429;
-    let t435 = t387 - t388 + t91 * t430 - t92 * t433;
-    let t436 = p.m5 * (2.0 * t224 * t431 + 2.0 * t225 * t434 + 2.0 * t226 * t435);
-    let t437 = t145 * t420;
-    let t438 = t396 + t397 + t399 + t155 * t418 + t173 * t419 + t437;
-    let t439 = t394 - t395 + t145 * t429 - t97 * t438;
-    let t440 = t138 * t420;
-    let t441 = t403 + t404 + t406 + t154 * t418 + t164 * t419 + t440;
-    let t442 = t402 - t408 + t97 * t441 - t138 * t429;
-    let t443 = t410 - t411 + t138 * t438 - t145 * t441;
-    let t444 = p.m6 * (2.0 * t260 * t439 + 2.0 * t261 * t442 + 2.0 * t262 * t443);
-    let t445 = t200 - t199;
-    let t446 = t56 * t217 - t92 * t195;
-    let t447 = t92 * t196 - t16 * t217;
-    let t448 = p.m4 * (2.0 * t197 * t445 + 2.0 * t198 * t446 + 2.0 * t201 * t447);
-    let t449 = p.i4xx * t53 * t92;
-    let t450 = p.i4zz * t53 * t56;
-    let t451 = -t51 - t52;
-    let t452 = t2 * t7 * t9 * t11 + t3 * t6 * t9 * t11;
-    let t453 = t59 * t452;
-    let t454 = t68 * (t1 * t8 * t11 + t0 * t2 * t6 * t9 * t11 - t0 * t3 * t7 * t9 * t11)
-        + t79 * (t1 * t2 * t6 * t9 * t11 - t0 * t8 * t11 - t1 * t3 * t7 * t9 * t11)
-        + t453;
-    let t455 = t68 * (t60 - t61 + t62) + t79 * t298 + t59 * t451;
-    let t456 = t221 * t451 + t92 * t454 - t217 * t452 - t97 * t455;
-    let t457 = -t2 * t7 * t9 * t10 - t3 * t6 * t9 * t10;
-    let t458 = t59 * t457;
-    let t459 = t68 * (t0 * t3 * t7 * t9 * t10 - t1 * t8 * t10 - t0 * t2 * t6 * t9 * t10)
-        + t79 * (t0 * t8 * t10 - t1 * t2 * t6 * t9 * t10 + t1 * t3 * t7 * t9 * t10)
-        + t458;
-    let t460 = t216 * t452 + t97 * t459 - t221 * t457 - t91 * t454;
-    let t461 = t217 * t457 + t91 * t455 - t216 * t451 - t92 * t459;
-    let t462 = p.m5 * (2.0 * t224 * t456 + 2.0 * t225 * t460 + 2.0 * t226 * t461);
-    let t463 = p.i5xx * t91 * t457;
-    let t464 = p.i5yy * t92 * t451;
-    let t465 = p.i5zz * t97 * t452;
-    let t466 = t2 * t7 * t9 * t10 * t13 - t2 * t7 * t8 * t12 + t3 * t6 * t9 * t10 * t13
-        - t3 * t6 * t8 * t12;
-    let t467 = t59 * t466;
-    let t468 = t68
-        * (t0 * t2 * t6 * t9 * t10 * t13 - t0 * t2 * t6 * t8 * t12
-            - t0 * t3 * t7 * t9 * t10 * t13 + t0 * t3 * t7 * t8 * t12 + t1 * t9 * t12
-            + t1 * t8 * t10 * t13)
-        + t79
-            * (t1 * t2 * t6 * t9 * t10 * t13 - t0 * t9 * t12 - t0 * t8 * t10 * t13
-                - t1 * t2 * t6 * t8 * t12 - t1 * t3 * t7 * t9 * t10 * t13
-                + t1 * t3 * t7 * t8 * t12) + t467;
-    let t469 = t257 * t466 + t145 * t454 - t256 * t452 - t97 * t468;
-    let t470 = -t2 * t7 * t9 * t10 * t12 - t2 * t7 * t8 * t13 - t3 * t6 * t9 * t10 * t12
-        - t3 * t6 * t8 * t13;
-    let t471 = t59 * t470;
-    let t472 = t68
-        * (t0 * t3 * t7 * t9 * t10 * t12 - t0 * t2 * t6 * t9 * t10 * t12
-            - t0 * t2 * t6 * t8 * t13 + t0 * t3 * t7 * t8 * t13 + t1 * t9 * t13
-            - t1 * t8 * t10 * t12)
-        + t79
-            * (t0 * t8 * t10 * t12 - t0 * t9 * t13 - t1 * t2 * t6 * t9 * t10 * t12
-                - t1 * t2 * t6 * t8 * t13 + t1 * t3 * t7 * t9 * t10 * t12
-                + t1 * t3 * t7 * t8 * t13) + t471;
-    let t473 = t254 * t452 + t97 * t472 - t257 * t470 - t138 * t454;
-    let t474 = t256 * t470 + t138 * t468 - t254 * t466 - t145 * t472;
-    let t475 = p.m6 * (2.0 * t260 * t469 + 2.0 * t261 * t473 + 2.0 * t262 * t474);
-    let t476 = p.i6xx * t138 * t470;
-    let t477 = p.i6yy * t145 * t466;
-    let t478 = p.i6zz * t97 * t452;
-    let t479 = t90 - t87 - t88 - t89;
-    let t480 = t59 * t479;
-    let t481 = t68 * (t98 - t99 + t100 + t101 + t102) + t79 * t305 + t480;
-    let t482 = t92 * t481 - t217 * t479;
-    let t483 = t216 * t479 - t91 * t481;
-    let t484 = t223 - t222;
-    let t485 = p.m5 * (2.0 * t224 * t482 + 2.0 * t225 * t483 + 2.0 * t226 * t484);
-    let t486 = p.i5xx * t91 * t97;
-    let t487 = p.i5zz * t97 * t479;
-    let t488 = t2 * t7 * t8 * t11 * t13 - t2 * t6 * t10 * t13 + t3 * t6 * t8 * t11 * t13
-        + t3 * t7 * t10 * t13;
-    let t489 = t59 * t488;
-    let t490 = t68
-        * (t0 * t2 * t6 * t8 * t11 * t13 + t0 * t2 * t7 * t10 * t13
-            + t0 * t3 * t6 * t10 * t13 - t0 * t3 * t7 * t8 * t11 * t13
-            - t1 * t9 * t11 * t13)
-        + t79
-            * (t0 * t9 * t11 * t13 + t1 * t2 * t6 * t8 * t11 * t13
-                + t1 * t2 * t7 * t10 * t13 + t1 * t3 * t6 * t10 * t13
-                - t1 * t3 * t7 * t8 * t11 * t13) + t489;
-    let t491 = t257 * t488 + t145 * t481 - t256 * t479 - t97 * t490;
-    let t492 = t2 * t6 * t10 * t12 - t2 * t7 * t8 * t11 * t12 - t3 * t6 * t8 * t11 * t12
-        - t3 * t7 * t10 * t12;
-    let t493 = t59 * t492;
-    let t494 = t68
-        * (t0 * t3 * t7 * t8 * t11 * t12 - t0 * t2 * t6 * t8 * t11 * t12
-            - t0 * t2 * t7 * t10 * t12 - t0 * t3 * t6 * t10 * t12 + t1 * t9 * t11 * t12)
-        + t79
-            * (t1 * t3 * t7 * t8 * t11 * t12 - t0 * t9 * t11 * t12
-                - t1 * t2 * t6 * t8 * t11 * t12 - t1 * t2 * t7 * t10 * t12
-                - t1 * t3 * t6 * t10 * t12) + t493;
-    let t495 = t254 * t479 + t97 * t494 - t257 * t492 - t138 * t481;
-    let t496 = t256 * t492 + t138 * t490 - t254 * t488 - t145 * t494;
-    let t497 = p.m6 * (2.0 * t260 * t491 + 2.0 * t261 * t495 + 2.0 * t262 * t496);
-    let t498 = p.i6xx * t138 * t492;
-    let t499 = p.i6yy * t145 * t488;
-    let t500 = p.i6zz * t97 * t479;
-    let t501 = t134 - t132 - t133 - t135 + t136 + t137;
-    let t502 = t59 * t501;
-    let t503 = t68 * (t147 - t146 + t148 + t149 + t150 - t151 + t152 + t153) + t79 * t311
-        + t502;
-    let t504 = t257 * t501 - t97 * t503;
-    let t505 = t259 - t258;
-    let t506 = t138 * t503 - t254 * t501;
-    let t507 = p.m6 * (2.0 * t260 * t504 + 2.0 * t261 * t505 + 2.0 * t262 * t506);
-    let t508 = p.i6xx * t138 * t145;
-    let t509 = p.i6yy * t145 * t501;
-    let t510 = t188 * t192;
-    let t511 = t191 * t327;
-    let t512 = p.i4xx * t9 * t44;
-    let t513 = p.i4zz * t8 * t47;
-    let t514 = t58 - t5 - t23 - t24 - t57;
-    let t515 = t50 * (t94 - t93 + t95 + t96);
-    let t516 = t370 + t371 + t86 * t514 + t515;
-    let t517 = t50 * t479;
-    let t518 = t382 + t383 + t84 * t514 + t517;
-    let t519 = t9 * t11 * t518 + t9 * t10 * t516;
-    let t520 = p.i5xx * t9 * t10 * t84;
-    let t521 = p.i5yy * t8 * t85;
-    let t522 = p.i5zz * t9 * t11 * t86;
-    let t523 = t50 * (t139 + t140 + t141 + t142 + t143 - t144);
-    let t524 = t398 + t399 + t131 * t514 + t523;
-    let t525 = t123 * t516 - t9 * t11 * t524;
-    let t526 = t50 * t501;
-    let t527 = t405 + t406 + t130 * t514 + t526;
-    let t528 = t9 * t11 * t527 - t122 * t516;
-    let t529 = t122 * t524 - t123 * t527;
-    let t530 = p.i6xx * t122 * t130;
-    let t531 = p.i6yy * t123 * t131;
-    let t532 = p.i6zz * t9 * t11 * t86;
-    let t533 = p.m3 * (t510 + t511 + p.a2 * t6 * t186 - p.a2 * t7 * t188);
-    let t534 = p.m4
-        * (t204 * t423 + p.a2 * t6 * t8 * t197 - p.a2 * t7 * t198 + t190 * t425
-            + t208 * t426 + p.a2 * t6 * t9 * t201);
-    let t535 = t58 - t23 - t24 - t57;
-    let t536 = t371 + t428 + t515 + t86 * t535;
-    let t537 = -t8 * t536 - p.a2 * t7 * t9 * t9 * t11;
-    let t538 = t383 + t432 + t517 + t84 * t535;
-    let t539 = t9 * t11 * t538 + t9 * t10 * t536;
-    let t540 = t8 * t538 - p.a2 * t7 * t9 * t9 * t10;
-    let t541 = p.m5
-        * (t235 * t431 + t224 * t537 + t236 * t434 + t225 * t539 + t238 * t435
-            + t226 * t540);
-    let t542 = t399 + t437 + t523 + t131 * t535;
-    let t543 = t123 * t536 - t9 * t11 * t542;
-    let t544 = t406 + t440 + t526 + t130 * t535;
-    let t545 = t9 * t11 * t544 - t122 * t536;
-    let t546 = t122 * t542 - t123 * t544;
-    let t547 = p.m6
-        * (t268 * t439 + t260 * t543 + t269 * t442 + t261 * t545 + t270 * t443
-            + t262 * t546);
-    let t548 = t206 - t205 + t207;
-    let t549 = p.m4
-        * (t204 * t445 + t197 * t548 + t190 * t446 + t208 * t447 + t201 * t204);
-    let t550 = p.i4xx * t8 * t53;
-    let t551 = p.i4xx * t9 * t92;
-    let t552 = p.i4zz * t9 * t56;
-    let t553 = p.i4zz * t8 * t53;
-    let t554 = t453 + t50 * (t2 * t6 * t9 * t11 - t3 * t7 * t9 * t11) + p.d3 * t8 * t11;
-    let t555 = p.d3 * t9 - p.a2 * t6 * t8 - p.a3 * t8;
-    let t556 = t9 * t232 - t8 * t554 - t8 * t11 * t229 - t9 * t11 * t555;
-    let t557 = t458 + t50 * (t3 * t7 * t9 * t10 - t2 * t6 * t9 * t10) - p.d3 * t8 * t10;
-    let t558 = t8 * t11 * t228 + t9 * t11 * t557 + t8 * t10 * t232 + t9 * t10 * t554;
-    let t559 = t8 * t557 - t8 * t10 * t229 - t9 * t10 * t555 - t9 * t228;
-    let t560 = p.m5
-        * (t235 * t456 + t224 * t556 + t236 * t460 + t225 * t558 + t238 * t461
-            + t226 * t559);
-    let t561 = p.i5xx * t8 * t10 * t91;
-    let t562 = p.i5xx * t9 * t10 * t457;
-    let t563 = p.i5yy * t9 * t92;
-    let t564 = p.i5yy * t8 * t451;
-    let t565 = p.i5zz * t8 * t11 * t97;
-    let t566 = p.i5zz * t9 * t11 * t452;
-    let t567 = t8 * t10 * t13 + t9 * t12;
-    let t568 = t467
-        + t50
-            * (t2 * t6 * t9 * t10 * t13 - t2 * t6 * t8 * t12 - t3 * t7 * t9 * t10 * t13
-                + t3 * t7 * t8 * t12) + p.d3 * t567;
-    let t569 = t265 * t567 + t123 * t554 - t8 * t11 * t264 - t9 * t11 * t568;
-    let t570 = t9 * t13 - t8 * t10 * t12;
-    let t571 = t471
-        + t50
-            * (t3 * t7 * t9 * t10 * t12 - t2 * t6 * t9 * t10 * t12 - t2 * t6 * t8 * t13
-                + t3 * t7 * t8 * t13) + p.d3 * t570;
-    let t572 = t8 * t11 * t263 + t9 * t11 * t571 - t265 * t570 - t122 * t554;
-    let t573 = t264 * t570 + t122 * t568 - t263 * t567 - t123 * t571;
-    let t574 = p.m6
-        * (t268 * t469 + t260 * t569 + t269 * t473 + t261 * t572 + t270 * t474
-            + t262 * t573);
-    let t575 = p.i6xx * t138 * t570;
-    let t576 = p.i6xx * t122 * t470;
-    let t577 = p.i6yy * t145 * t567;
-    let t578 = p.i6yy * t123 * t466;
-    let t579 = p.i6zz * t8 * t11 * t97;
-    let t580 = p.i6zz * t9 * t11 * t452;
-    let t581 = t227 + t480 + t50 * (t81 - t80 + t82 + t83);
-    let t582 = -t237 - t8 * t581;
-    let t583 = t9 * t10 * t228 + t9 * t10 * t581;
-    let t584 = t233 + t234;
-    let t585 = p.m5
-        * (t235 * t482 + t224 * t582 + t236 * t483 + t225 * t583 + t238 * t484
-            + t226 * t584);
-    let t586 = p.i5xx * t9 * t11 * t91;
-    let t587 = p.i5xx * t9 * t10 * t97;
-    let t588 = p.i5zz * t9 * t10 * t97;
-    let t589 = p.i5zz * t9 * t11 * t479;
-    let t590 = t489
-        + t50
-            * (t2 * t6 * t8 * t11 * t13 + t2 * t7 * t10 * t13 + t3 * t6 * t10 * t13
-                - t3 * t7 * t8 * t11 * t13) - p.d3 * t9 * t11 * t13;
-    let t591 = t123 * t581 - t9 * t11 * t13 * t265 - t9 * t10 * t264 - t9 * t11 * t590;
-    let t592 = t493
-        + t50
-            * (t3 * t7 * t8 * t11 * t12 - t2 * t6 * t8 * t11 * t12 - t2 * t7 * t10 * t12
-                - t3 * t6 * t10 * t12) + p.d3 * t9 * t11 * t12;
-    let t593 = t9 * t10 * t263 + t9 * t11 * t592 - t9 * t11 * t12 * t265 - t122 * t581;
-    let t594 = t9 * t11 * t12 * t264 + t122 * t590 + t9 * t11 * t13 * t263 - t123 * t592;
-    let t595 = p.m6
-        * (t268 * t491 + t260 * t591 + t269 * t495 + t261 * t593 + t270 * t496
-            + t262 * t594);
-    let t596 = p.i6xx * t9 * t11 * t12 * t138;
-    let t597 = p.i6xx * t122 * t492;
-    let t598 = p.i6yy * t9 * t11 * t13 * t145;
-    let t599 = p.i6yy * t123 * t488;
-    let t600 = p.i6zz * t9 * t10 * t97;
-    let t601 = p.i6zz * t9 * t11 * t479;
-    let t602 = t502 + t50 * (t125 - t124 + t126 + t127 + t128 - t129) + p.d3 * t121;
-    let t603 = t121 * t265 - t9 * t11 * t602;
-    let t604 = t267 - t266;
-    let t605 = t122 * t602 - t121 * t263;
-    let t606 = p.m6
-        * (t268 * t504 + t260 * t603 + t269 * t505 + t261 * t604 + t270 * t506
-            + t262 * t605);
-    let t607 = p.i6xx * t123 * t138;
-    let t608 = p.i6xx * t122 * t145;
-    let t609 = p.i6yy * t121 * t145;
-    let t610 = p.i6yy * t123 * t501;
-    let t611 = p.m3 * (t193 * t327 - p.r3z * t188);
-    let t612 = p.m4 * (t209 * t352 + p.a3 * t359 + t210 * t362);
-    let t613 = p.m5 * (t241 * t378 + p.d4 * t9 * t386 + t242 * t389);
-    let t614 = p.m6 * (t276 * t401 + t277 * t409 + t242 * t412);
-    let t615 = t206 + t207;
-    let t616 = p.m4
-        * (t209 * t445 + t197 * t615 + p.a3 * t446 + t210 * t447 + t201 * t209);
-    let t617 = p.m5
-        * (t241 * t456 + p.d4 * t9 * t10 * t224 + p.d4 * t8 * t225 + p.d4 * t9 * t460
-            + t242 * t461 - p.d4 * t9 * t11 * t226);
-    let t618 = p.d4 * t9 * t10 * t12 + p.d4 * t8 * t13 + p.r6z * t9 * t12
-        + p.r6z * t8 * t10 * t13;
-    let t619 = p.d4 * t8 * t12 - p.d4 * t9 * t10 * t13 - p.r6z * t9 * t13
-        + p.r6z * t8 * t10 * t12;
-    let t620 = p.m6
-        * (t276 * t469 + t260 * t618 + t277 * t473 + t261 * t619 - p.d4 * t9 * t11 * t262
-            + t242 * t474);
-    let t621 = t240 - t239;
-    let t622 = p.m5
-        * (t241 * t482 + t224 * t242 + p.d4 * t9 * t483 + t242 * t484 + t226 * t621);
-    let t623 = p.a3 * t10 * t12 + p.d4 * t8 * t11 * t12 - p.r6z * t9 * t11 * t13;
-    let t624 = -p.a3 * t10 * t13 - p.d4 * t8 * t11 * t13 - p.r6z * t9 * t11 * t12;
-    let t625 = p.m6
-        * (t276 * t491 + t260 * t623 + t277 * t495 + t261 * t624 + t262 * t621
-            + t242 * t496);
-    let t626 = t272 - t271 - t273 + t274 - t275;
-    let t627 = p.m6
-        * (t276 * t504 + t260 * t277 + t277 * t505 + t261 * t626 + t242 * t506);
-    let t628 = p.i4yy * t19;
-    let t629 = p.i5xx * t11 * t84;
-    let t630 = p.i5zz * t10 * t86;
-    let t631 = p.m6 * (-p.r6z * t11 * t13 * t401 - p.r6z * t11 * t12 * t409);
-    let t632 = p.i6xx * t11 * t12 * t130;
-    let t633 = p.i6yy * t11 * t13 * t131;
-    let t634 = p.i6zz * t10 * t86;
-    let t635 = p.m6 * (-p.r6z * t11 * t13 * t439 - p.r6z * t11 * t12 * t442);
-    let t636 = p.i5xx * t10 * t91;
-    let t637 = p.i5xx * t11 * t97;
-    let t638 = p.i5zz * t11 * t97;
-    let t639 = p.i5zz * t10 * t479;
-    let t640 = p.m6
-        * (-p.r6z * t10 * t13 * t260 - p.r6z * t11 * t13 * t491
-            - p.r6z * t10 * t12 * t261 - p.r6z * t11 * t12 * t495);
-    let t641 = p.i6xx * t10 * t12 * t138;
-    let t642 = p.i6xx * t11 * t12 * t492;
-    let t643 = p.i6yy * t10 * t13 * t145;
-    let t644 = p.i6yy * t11 * t13 * t488;
-    let t645 = p.i6zz * t11 * t97;
-    let t646 = p.i6zz * t10 * t479;
-    let t647 = p.m6
-        * (p.r6z * t11 * t13 * t261 - p.r6z * t11 * t12 * t260 - p.r6z * t11 * t13 * t504
-            - p.r6z * t11 * t12 * t505);
-    let t648 = p.i6xx * t11 * t13 * t138;
-    let t649 = p.i6xx * t11 * t12 * t145;
-    let t650 = p.i6yy * t11 * t12 * t145;
-    let t651 = p.i6yy * t11 * t13 * t501;
-    let t652 = p.i5yy * t85;
-    let t653 = p.m6 * (p.r6z * t13 * t409 - p.r6z * t12 * t401);
-    let t654 = p.i6xx * t13 * t130;
-    let t655 = p.i6yy * t12 * t131;
-    let t656 = p.m6 * (p.r6z * t13 * t442 - p.r6z * t12 * t439);
-    let t657 = p.i5yy * t451;
-    let t658 = p.m6 * (p.r6z * t13 * t473 - p.r6z * t12 * t469);
-    let t659 = p.i6xx * t13 * t470;
-    let t660 = p.i6yy * t12 * t466;
-    let t661 = p.m6
-        * (p.r6z * t13 * t260 - p.r6z * t12 * t504 + p.r6z * t12 * t261
-            + p.r6z * t13 * t505);
-    let t662 = p.i6xx * t12 * t138;
-    let t663 = p.i6xx * t13 * t145;
-    let t664 = p.i6yy * t13 * t145;
-    let t665 = p.i6yy * t12 * t501;
-    let t666 = p.i6zz * t3 * t6 * t10;
-    let t667 = p.i6zz * t3 * t7 * t8 * t11;
-    let t668 = p.i6zz * t2 * t6 * t8 * t11;
-    let t669 = p.i6zz * t2 * t7 * t10;
-    let t670 = p.i6zz * t2 * t7 * t9 * t11;
-    let t671 = p.i6zz * t3 * t6 * t9 * t11;
-    let t672 = p.i6zz * t2 * t6 * t11;
-    let t673 = p.i6zz * t2 * t7 * t8 * t10;
-    let t674 = p.i6zz * t3 * t6 * t8 * t10;
-    let t675 = p.i6zz * t3 * t7 * t11;
-    let t676 = p.m3 * (2.0 * p.a2 * t6 * t192 - 2.0 * p.a2 * t7 * t191);
-    let t677 = p.m4
-        * (2.0 * p.a2 * t6 * t8 * t204 - 2.0 * p.a2 * t7 * t190
-            + 2.0 * p.a2 * t6 * t9 * t208);
-    let t678 = p.m5 * (2.0 * t235 * t537 + 2.0 * t236 * t539 + 2.0 * t238 * t540);
-    let t679 = p.m6 * (2.0 * t268 * t543 + 2.0 * t269 * t545 + 2.0 * t270 * t546);
-    let t680 = p.m4 * (2.0 * t204 * t548 + 2.0 * t204 * t208);
-    let t681 = p.i4xx * t8 * t9;
-    let t682 = p.i4zz * t8 * t9;
-    let t683 = p.m5 * (2.0 * t235 * t556 + 2.0 * t236 * t558 + 2.0 * t238 * t559);
-    let t684 = p.i5xx * t8 * t9 * t10 * t10;
-    let t685 = p.i5yy * t8 * t9;
-    let t686 = p.i5zz * t8 * t9 * t11 * t11;
-    let t687 = p.m6 * (2.0 * t268 * t569 + 2.0 * t269 * t572 + 2.0 * t270 * t573);
-    let t688 = p.i6xx * t122 * t570;
-    let t689 = p.i6yy * t123 * t567;
-    let t690 = p.i6zz * t8 * t9 * t11 * t11;
-    let t691 = p.m5 * (2.0 * t235 * t582 + 2.0 * t236 * t583 + 2.0 * t238 * t584);
-    let t692 = p.i5xx * t9 * t9 * t10 * t11;
-    let t693 = p.i5zz * t9 * t9 * t10 * t11;
-    let t694 = p.m6 * (2.0 * t268 * t591 + 2.0 * t269 * t593 + 2.0 * t270 * t594);
-    let t695 = p.i6xx * t9 * t11 * t12 * t122;
-    let t696 = p.i6yy * t9 * t11 * t13 * t123;
-    let t697 = p.i6zz * t9 * t9 * t10 * t11;
-    let t698 = p.m6 * (2.0 * t268 * t603 + 2.0 * t269 * t604 + 2.0 * t270 * t605);
-    let t699 = p.i6xx * t122 * t123;
-    let t700 = p.i6yy * t121 * t123;
-    let t701 = p.m4 * (t209 * t548 + t204 * t615 + t204 * t210 + t208 * t209);
-    let t702 = p.m5
-        * (t241 * t556 + p.d4 * t9 * t10 * t235 + p.d4 * t8 * t236 + p.d4 * t9 * t558
-            + t242 * t559 - p.d4 * t9 * t11 * t238);
-    let t703 = p.m6
-        * (t276 * t569 + t268 * t618 + t277 * t572 + t269 * t619 - p.d4 * t9 * t11 * t270
-            + t242 * t573);
-    let t704 = p.m5
-        * (t241 * t582 + t235 * t242 + p.d4 * t9 * t583 + t242 * t584 + t238 * t621);
-    let t705 = p.m6
-        * (t276 * t591 + t268 * t623 + t277 * t593 + t269 * t624 + t270 * t621
-            + t242 * t594);
-    let t706 = p.m6
-        * (t276 * t603 + t268 * t277 + t277 * t604 + t269 * t626 + t242 * t605);
-    let t707 = p.m6 * (-p.r6z * t11 * t13 * t543 - p.r6z * t11 * t12 * t545);
-    let t708 = p.i5xx * t8 * t10 * t11;
-    let t709 = p.i5zz * t8 * t10 * t11;
-    let t710 = p.i6zz * t8 * t10 * t11;
-    let t711 = p.i5xx * t9 * t11 * t11;
-    let t712 = p.i5xx * t9 * t10 * t10;
-    let t713 = p.i5zz * t9 * t11 * t11;
-    let t714 = p.i5zz * t9 * t10 * t10;
-    let t715 = p.m6
-        * (-p.r6z * t10 * t13 * t268 - p.r6z * t11 * t13 * t591
-            - p.r6z * t10 * t12 * t269 - p.r6z * t11 * t12 * t593);
-    let t716 = p.i6xx * t10 * t12 * t122;
-    let t717 = p.i6xx * t9 * t11 * t11 * t12 * t12;
-    let t718 = p.i6yy * t10 * t13 * t123;
-    let t719 = p.i6yy * t9 * t11 * t11 * t13 * t13;
-    let t720 = p.i6zz * t9 * t11 * t11;
-    let t721 = p.i6zz * t9 * t10 * t10;
-    let t722 = p.m6
-        * (p.r6z * t11 * t13 * t269 - p.r6z * t11 * t12 * t268 - p.r6z * t11 * t13 * t603
-            - p.r6z * t11 * t12 * t604);
-    let t723 = p.i6xx * t11 * t13 * t122;
-    let t724 = p.i6xx * t11 * t12 * t123;
-    let t725 = p.i6yy * t11 * t12 * t123;
-    let t726 = p.i6yy * t11 * t13 * t121;
-    let t727 = p.m6 * (p.r6z * t13 * t545 - p.r6z * t12 * t543);
-    let t728 = p.i5yy * t9;
-    let t729 = p.m6 * (p.r6z * t13 * t572 - p.r6z * t12 * t569);
-    let t730 = p.i6xx * t13 * t570;
-    let t731 = p.i6yy * t12 * t567;
-    let t732 = p.i6xx * t9 * t11 * t12 * t13;
-    let t733 = p.i6yy * t9 * t11 * t12 * t13;
-    let t734 = p.m6
-        * (p.r6z * t13 * t268 - p.r6z * t12 * t603 + p.r6z * t12 * t269
-            + p.r6z * t13 * t604);
-    let t735 = p.i6xx * t12 * t122;
-    let t736 = p.i6xx * t13 * t123;
-    let t737 = p.i6yy * t13 * t123;
-    let t738 = p.i6yy * t12 * t121;
-    let t739 = p.i6zz * t8 * t11;
-    let t740 = p.i6zz * t9 * t10;
-    let t741 = p.m4 * (2.0 * t209 * t615 + 2.0 * t209 * t210);
-    let t742 = p.d4 * t9 * t11 * t242;
-    let t743 = p.m5
-        * (2.0 * p.d4 * t9 * t10 * t241 + 2.0 * p.d4 * p.d4 * t8 * t9 - 2.0 * t742);
-    let t744 = p.m6 * (2.0 * t276 * t618 - 2.0 * t742 + 2.0 * t277 * t619);
-    let t745 = t242 * t621;
-    let t746 = p.m5 * (2.0 * t241 * t242 + 2.0 * t745);
-    let t747 = p.m6 * (2.0 * t745 + 2.0 * t276 * t623 + 2.0 * t277 * t624);
-    let t748 = p.m6 * (2.0 * t276 * t277 + 2.0 * t277 * t626);
-    let t749 = p.d4 * p.m6 * p.r6z * t8 * t11;
-    let t750 = p.m6 * p.r6z * p.r6z * t9 * t11 * t11;
-    let t751 = p.m6 * p.r6z * p.r6z * t9 * t10 * t10;
-    let t752 = p.i6xx * t8 * t10 * t12 * t13;
-    let t753 = p.i6xx * t9 * t11 * t11;
-    let t754 = p.i6xx * t9 * t10 * t10;
-    let t755 = p.i6xx * t9 * t11 * t11 * t13 * t13;
-    let t756 = p.i6xx * t9 * t10 * t10 * t13 * t13;
-    let t757 = p.i6yy * t8 * t10 * t12 * t13;
-    let t758 = p.i6yy * t9 * t10 * t10 * t13 * t13;
-    let t759 = p.i6xx * t8 * t11 * t13 * t13;
-    let t760 = p.i6xx * t8 * t11 * t12 * t12;
-    let t761 = p.i6xx * t9 * t10 * t11 * t12 * t13;
-    let t762 = p.i6yy * t8 * t11 * t13 * t13;
-    let t763 = p.i6yy * t8 * t11 * t12 * t12;
-    let t764 = p.i6yy * t9 * t10 * t11 * t12 * t13;
-    let t765 = p.m6 * p.r6z * p.r6z * t9;
-    let t766 = p.i6xx * t9 * t13 * t13;
-    let t767 = p.i6yy * t9;
-    let t768 = p.i6yy * t9 * t13 * t13;
-    let t769 = p.i6xx * t8 * t12 * t13;
-    let t770 = p.i6xx * t9 * t10 * t13 * t13;
-    let t771 = p.i6xx * t9 * t10 * t12 * t12;
-    let t772 = p.i6yy * t8 * t12 * t13;
-    let t773 = p.i6yy * t9 * t10 * t13 * t13;
-    let t774 = p.i6yy * t9 * t10 * t12 * t12;
-    let t775 = p.i5xx * t10 * t11;
-    let t776 = p.i6yy * t10 * t11 * t13 * t13;
-    let t777 = p.m6 * p.r6z * p.r6z * t10 * t11;
-    let t778 = p.i5zz * t10 * t11;
-    let t779 = p.i6xx * t10 * t11;
-    let t780 = p.i6xx * t10 * t11 * t13 * t13;
-    let t781 = p.i6zz * t10 * t11;
-    let t782 = p.i6yy * t11 * t11 * t12 * t13;
-    let t783 = p.i6xx * t11 * t11 * t12 * t13;
-    let t784 = p.i6xx * t11 * t13 * t13;
-    let t785 = p.i6xx * t11 * t12 * t12;
-    let t786 = p.i6yy * t11 * t13 * t13;
-    let t787 = p.i6yy * t11 * t12 * t12;
-    let t788 = p.i6zz * t11;
-    let t789 = p.i6xx * t12 * t13;
-    let t790 = p.i6yy * t12 * t13;
-    let t791 = t315 + t316 - t317 + 0.5 * t329 + t330 + t331 + 0.5 * t363 + t364 + t365
-        + t366 + 0.5 * t390 + t391 + t392 + t393 + 0.5 * t413 + t414 + t415 + t416;
-    let t792 = t330 + t331 + t364 + t365 + t366 + t391 + t392 + t393 + t414 + t415 + t416
-        + 0.5 * t417 + 0.5 * t427 + 0.5 * t436 + 0.5 * t444;
-    let t793 = 0.5 * t448 + t449 + t450 + 0.5 * t462 + t463 + t464 + t465 + 0.5 * t475
-        + t476 + t477 + t478;
-    let t794 = 0.5 * t485 + t486 + t487 + 0.5 * t497 + t498 + t499 + t500;
-    let t795 = 0.5 * t507 + t508 + t509;
-    let t796 = dq1
-        * (p.m3 * t16 * t187
-            * (t33 * t291 + t28 * (t40 - t15 - t41 + t42) + t28 * t43 + t33 * t36)
-            + 0.5 * p.m4 * (2.0 * t197 * t297 + 2.0 * t198 * t300 + 2.0 * t201 * t301)
-            + 0.5 * p.m5 * (2.0 * t224 * t304 + 2.0 * t225 * t307 + 2.0 * t226 * t308)
-            + 0.5 * p.m6 * (2.0 * t260 * t310 + 2.0 * t261 * t313 + 2.0 * t262 * t314))
-        + dq2 * t791 + dq3 * t792 + dq4 * t793 + dq5 * t794 + dq6 * t795;
-    let t797 = t513 - t512 - t520 - t521 + t522 + t530 + t531 + t532 + 0.5 * t533
-        + 0.5 * t534 + 0.5 * t541 + 0.5 * t547 + 0.5 * t611 + 0.5 * t612 + 0.5 * t613
-        + 0.5 * t614;
-    let t798 = 0.5 * t549 - 0.5 * t550 - 0.5 * t551 - 0.5 * t552 + 0.5 * t553
-        + 0.5 * t560 - 0.5 * t561 - 0.5 * t562 + 0.5 * t563 - 0.5 * t564 + 0.5 * t565
-        + 0.5 * t566 + 0.5 * t574 + 0.5 * t575 + 0.5 * t576 + 0.5 * t577 + 0.5 * t578
-        + 0.5 * t579 + 0.5 * t580 + 0.5 * t628 + 0.5 * t629 + 0.5 * t630 + 0.5 * t631
-        + 0.5 * t632 - 0.5 * t633 + 0.5 * t634;
-    let t799 = 0.5 * t585 + 0.5 * t586 - 0.5 * t587 + 0.5 * t588 + 0.5 * t589
-        + 0.5 * t595 + 0.5 * t596 + 0.5 * t597 - 0.5 * t598 + 0.5 * t599 + 0.5 * t600
-        + 0.5 * t601 - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655;
-    let t800 = 0.5 * t606 + 0.5 * t607 + 0.5 * t608 + 0.5 * t609 + 0.5 * t610
-        - 0.5 * t666 + 0.5 * t667 - 0.5 * t668 - 0.5 * t669;
-    let t801 = dq1 * t791
-        + dq2
-            * (p.m2 * (p.r2y * p.r2z * t3 - p.r2z * t2 * t174) + p.m3 * (t510 + t511)
-                + p.m4 * (t204 * t352 + t190 * t359 + t208 * t362) - t512 + t513
-                + p.m5
-                    * (t235 * t378 - t8 * t224 * t516 + t236 * t386 + t225 * t519
-                        + t238 * t389 + t8 * t226 * t518) - t520 - t521 + t522
-                + p.m6
-                    * (t268 * t401 + t260 * t525 + t269 * t409 + t261 * t528
-                        + t270 * t412 + t262 * t529) + t530 + t531 + t532) + dq3 * t797
-        + dq4 * t798 + dq5 * t799 + dq6 * t800;
-    let t802 = 0.5 * t553 - 0.5 * t550 - 0.5 * t551 - 0.5 * t552 - 0.5 * t561
-        - 0.5 * t562 + 0.5 * t563 - 0.5 * t564 + 0.5 * t565 + 0.5 * t566 + 0.5 * t575
-        + 0.5 * t576 + 0.5 * t577 + 0.5 * t578 + 0.5 * t579 + 0.5 * t580 + 0.5 * t616
-        + 0.5 * t617 + 0.5 * t620 + 0.5 * t628 + 0.5 * t629 + 0.5 * t630 + 0.5 * t632
-        - 0.5 * t633 + 0.5 * t634 + 0.5 * t635;
-    let t803 = 0.5 * t586 - 0.5 * t587 + 0.5 * t588 + 0.5 * t589 + 0.5 * t596
-        + 0.5 * t597 - 0.5 * t598 + 0.5 * t599 + 0.5 * t600 + 0.5 * t601 + 0.5 * t622
-        + 0.5 * t625 - 0.5 * t652 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656;
-    let t804 = 0.5 * t607 + 0.5 * t608 + 0.5 * t609 + 0.5 * t610 + 0.5 * t627
-        - 0.5 * t666 + 0.5 * t667 - 0.5 * t668 - 0.5 * t669;
-    let t805 = dq1 * t792 + dq2 * t797
+    let t20 = t3 * t4 * t6;
+    let t21 = t2 * t7;
+    let t22 = t20 + t21;
+    let t23 = t3 * t4 * t7;
+    let t24 = t2 * t6;
+    let t25 = t24 - t23;
+    let t26 = t0 * t16;
+    let t27 = t1 * t22;
+    let t28 = t0 * t19;
+    let t29 = t1 * t25;
+    let t30 = t0 * t22;
+    let t31 = t1 * t16 + t30;
+    let t32 = t1 * t19;
+    let t33 = t0 * t25;
+    let t34 = t32 + t33;
+    let t35 = p.r2y * p.r2y;
+    let t36 = p.a2 * t3;
+    let t37 = p.a3 + p.r3x;
+    let t38 = p.r3z * p.r3z;
+    let t39 = p.d3 * t5;
+    let t40 = p.a3 * t4;
+    let t41 = p.d4 - t36;
+    let t42 = p.d3 * t4;
+    let t43 = p.a3 * t5;
+    let t44 = t42 + t43;
+    let t45 = p.i6zz * t5 * t7;
+    let t46 = p.i6xx * t9 * t9;
+    let t47 = t9 * t9;
+    let t48 = p.a3 * p.m6 * p.r6z * t7;
+    let t49 = p.m6 * p.r6z * p.r6z;
+    let t50 = p.i6yy * t9 * t9;
+    let t51 = 1.0 - t47;
+    let t52 = p.i6xx * t51;
+    let t53 = p.i5xx - p.i5zz - p.i6zz + t49 + t50 + t52;
+    let t54 = t7 * t53;
+    let t55 = t7 * t7 * t53;
+    let t56 = 2.0 * t47 - 1.0;
+    let t57 = p.i6xx * t56;
+    let t58 = 1.0 - 2.0 * t47;
+    let t59 = p.i6yy * t58;
+    let t60 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t57 + t59;
+    let t61 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t55 + t57 + t59;
+    let t62 = t5 * t61;
+    let t63 = p.i6yy - p.i6xx;
+    let t64 = t62 + 2.0 * t4 * t6 * t8 * t9 * t63;
+    let t65 = t5 * t64;
+    let t66 = p.i6xx * (t47 - 1.0);
+    let t67 = p.i5zz - p.i5xx + p.i6zz - t49 - t50 + t66;
+    let t68 = t7 * t67;
+    let t69 = p.a3 * p.m6 * p.r6z * t4;
+    let t70 = t68 + t69;
+    let t71 = t7 * t70;
+    let t72 = -p.m3 - p.m4 - p.m5 - p.m6;
+    let t73 = p.a3 * t72;
+    let t74 = p.m3 * p.r3x;
+    let t75 = p.a3 * (t73 - 2.0 * t74);
+    let t76 = p.m4 + p.m5 + p.m6;
+    let t77 = p.d4 * t76;
+    let t78 = p.m4 * p.r4y;
+    let t79 = p.m6 * p.r6z * t6;
+    let t80 = p.d4 * (t77 + 2.0 * t78 + 2.0 * t79);
+    let t81 = p.r3x * p.r3x;
+    let t82 = p.m3 * (t38 - t81);
+    let t83 = p.m4 * p.r4y * p.r4y;
+    let t84 = p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t49 + t50
+        + t52 + t65 + 2.0 * t71 + t75 + t80 + t82 + t83;
+    let t85 = t2 * t84;
+    let t86 = t6 * t67;
+    let t87 = p.d4 * p.m6 * p.r6z;
+    let t88 = t86 - t87;
+    let t89 = t4 * t88;
+    let t90 = p.i6xx - p.i6yy;
+    let t91 = t5 * t8 * t9 * t90;
+    let t92 = t89 + t91;
+    let t93 = p.m3 * p.r3z;
+    let t94 = t77 + t78 + t79 + t93;
+    let t95 = p.m3 * p.r3x * p.r3z;
+    let t96 = t7 * t92 + p.a3 * t94 + t95;
+    let t97 = t3 * t96;
+    let t98 = p.m6 * p.r6z * t4 * t7;
+    let t99 = t73 - t74 + t98;
+    let t100 = t85 + 2.0 * t97 + p.a2 * t99;
+    let t101 = p.i4xx - p.i4zz + p.i5xx - p.i5yy + t7 * t7 * t67 + p.i6xx * t58
+        + p.i6yy * t56;
+    let t102 = t4 * t6 * t8 * t9 * t90;
+    let t103 = t5 * t101 + 2.0 * t102;
+    let t104 = t5 * t103;
+    let t105 = t54 - t69;
+    let t106 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
+    let t107 = p.d4 * (-p.m4 - p.m5 - p.m6);
+    let t108 = p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t49 - t50
+        + t66 - t83 + t104 + 2.0 * t7 * t105 + p.a3 * (2.0 * t74 + t106)
+        + p.d4 * (t107 - 2.0 * t78 - 2.0 * t79) + p.m3 * (t81 - t38);
+    let t109 = t2 * t96;
+    let t110 = t3 * t108 + 2.0 * t109 + p.a2 * t94;
+    let t111 = t0 * t100 + t1 * t110;
+    let t112 = t2 * t99;
+    let t113 = p.m2 * p.r2x;
+    let t114 = p.r2x * p.r2x;
+    let t115 = p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
+        - p.i6zz + t49 + t50 + t52 + t65 + 2.0 * t71 + t75 + t80 + t82 + t83
+        + p.a2 * (2.0 * t112 + p.a2 * (-p.m2 - p.m3 - p.m4 - p.m5 - p.m6) - 2.0 * t113)
+        + p.m2 * (t35 - t114);
+    let t116 = t87 + t6 * t53;
+    let t117 = t4 * t116;
+    let t118 = t5 * t8 * t9 * t63;
+    let t119 = t117 + t118;
+    let t120 = t7 * t119;
+    let t121 = t107 - t78 - t79 - t93;
+    let t122 = t2 * t121;
+    let t123 = p.a3 * t121;
+    let t124 = t120 - t95 + p.a2 * (t122 - p.m2 * p.r2y) + t123 - p.m2 * p.r2x * p.r2y;
+    let t125 = 2.0 * t3 * t111 + t1 * t115 + 2.0 * t0 * t124;
+    let t126 = t3 * t84;
+    let t127 = t120 - t95 + t123;
+    let t128 = t126 + 2.0 * t2 * t127 + 2.0 * p.a2 * t121;
+    let t129 = t74 - t98 + t106;
+    let t130 = t2 * t129;
+    let t131 = p.a2 * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6);
+    let t132 = p.m6 * p.r6z * (t39 - t40);
+    let t133 = t54 + 2.0 * t132;
+    let t134 = t4 * t61;
+    let t135 = t5 * t6 * t8 * t9 * t90;
+    let t136 = t134 - t48 + 2.0 * t135;
+    let t137 = t6 * t8 * t9 * t63 + t5 * t136 + p.d3 * t99 + p.m3 * p.r3y * t37;
+    let t138 = t2 * t137;
+    let t139 = t5 * t116;
+    let t140 = t4 * t8 * t9 * t90;
+    let t141 = t139 + t140;
+    let t142 = p.m3 * p.r3y * p.r3z;
+    let t143 = t7 * t141 + p.d3 * t94 - t142;
+    let t144 = t138 + t3 * t143
+        + p.a2 * (p.d3 * t72 - p.m2 * p.r2z + p.m3 * p.r3y - p.m6 * p.r6z * t5 * t7)
+        - p.m2 * p.r2x * p.r2z;
+    let t145 = t3 * t137;
+    let t146 = t5 * t88;
+    let t147 = t4 * t8 * t9 * t63;
+    let t148 = t146 + t147;
+    let t149 = t7 * t148;
+    let t150 = t142 + t149 + p.d3 * t121;
+    let t151 = t145 + t2 * t150 - p.m2 * p.r2y * p.r2z;
+    let t152 = t4 * t7 * t53 - p.a3 * p.m6 * p.r6z;
+    let t153 = t3 * t152;
+    let t154 = t2 * t88 + t153;
+    let t155 = t2 * t152;
+    let t156 = t155 + t3 * t116;
+    let t157 = t0 * t154 + t1 * t156;
+    let t158 = t0 * t3 * t60 + t1 * t2 * t60;
+    let t159 = p.i6xx * (t12 + t13) + p.i6yy * (-t12 - t13);
+    let t160 = t7 * t157 + t4 * t158 + 2.0 * t5 * t6 * t8 * t9 * t159;
+    let t161 = t3 * t99;
+    let t162 = t122 + t161;
+    let t163 = t112 + t3 * t94;
+    let t164 = t23 - t24;
+    let t165 = t28 + t1 * t164;
+    let t166 = t17 + t18;
+    let t167 = t29 + t0 * t166;
+    let t168 = p.i6xx * t165 + p.i6yy * t167;
+    let t169 = t3 * t37;
+    let t170 = p.r3z * t2;
+    let t171 = t169 + t170;
+    let t172 = t2 * t37 - p.r3z * t3;
+    let t173 = t3 * t119;
+    let t174 = t54 + t132;
+    let t175 = t173 + t2 * t174 - p.a2 * p.m6 * p.r6z * t4;
+    let t176 = t2 * t119;
+    let t177 = t68 + p.m6 * p.r6z * (t40 - t39);
+    let t178 = t176 + t3 * t177;
+    let t179 = t0 * t175 + t1 * t178;
+    let t180 = p.i4yy + p.i5zz + p.i6zz;
+    let t181 = -p.i4yy - p.i5zz - p.i6zz;
+    let t182 = p.i6yy * t51;
+    let t183 = p.i5yy + t46 + p.m6 * p.r6z * (p.r6z + p.d4 * t6) + t182;
+    let t184 = t3 * t183;
+    let t185 = -p.a2 - p.a3 * t2;
+    let t186 = t184 + p.m6 * p.r6z * t6 * t185;
+    let t187 = t2 * t183 + p.a3 * p.m6 * p.r6z * t3 * t6;
+    let t188 = t0 * t186 + t1 * t187;
+    let t189 = -t20 - t21;
+    let t190 = t15 - t14;
+    let t191 = t1 * t190;
+    let t192 = t0 * t189 + t191;
+    let t193 = p.i6xx * t192 + p.i6yy * t31;
+    let t194 = t0 * t190;
+    let t195 = t27 + t194;
+    let t196 = t3 * t121;
+    let t197 = p.a3 * (2.0 * t74 - 2.0 * t98 + t106);
+    let t198 = p.m3 * (t38 + t81);
+    let t199 = t86 + p.m6 * p.r6z * (t36 - p.d4);
+    let t200 = t147 + t5 * t199;
+    let t201 = p.i5yy + t46 + t182 + p.m6 * p.r6z * (p.r6z + t6 * t41);
+    let t202 = -p.a3 - p.a2 * t2;
+    let t203 = t7 * t8 * t9 * t63;
+    let t204 = t0 * t125;
+    let t205 = t1 * (2.0 * t3 * (t0 * t110 - t1 * t100) + t0 * t115 - 2.0 * t1 * t124);
+    let t206 = t1
+        * (2.0 * t2 * t111
+            + 2.0 * t3 * (t0 * (2.0 * t109 - t126) + t1 * (t2 * t108 - 2.0 * t97))
+            - 2.0 * p.a2 * t1 * t3 * t99 - 2.0 * p.a2 * t0 * t3 * t121);
+    let t207 = t2 * t128;
+    let t208 = t3 * (t85 - 2.0 * t3 * t127);
+    let t209 = t3 * t129;
+    let t210 = p.a2 * t3 * t129;
+    let t211 = t4 * t64;
+    let t212 = t5 * (t134 - 2.0 * t5 * t6 * t8 * t9 * t63);
+    let t213 = p.a3 * p.m6 * p.r6z * t5 * t7;
+    let t214 = t211 + t212 - 2.0 * t213;
+    let t215 = t140 - t146;
+    let t216 = t4 * t103;
+    let t217 = t5 * (t4 * t101 - 2.0 * t135);
+    let t218 = p.a2 * p.m6 * p.r6z * t2 * t5 * t7;
+    let t219 = t147 - t139;
+    let t220 = t1
+        * (2.0 * t3
+            * (t0 * (t2 * t214 + 2.0 * t3 * t7 * t215 - p.a2 * p.m6 * p.r6z * t5 * t7)
+                + t1 * (t3 * (2.0 * t213 + t216 + t217) + 2.0 * t2 * t7 * t215))
+            + t1 * (t211 + t212 - 2.0 * t213 - 2.0 * t218) + 2.0 * t0 * t7 * t219);
+    let t221 = t3 * (t3 * t214 + 2.0 * t2 * t7 * t219);
+    let t222 = p.m6 * p.r6z * t7 * t44;
+    let t223 = t6 * t7 * t53;
+    let t224 = t5 * (2.0 * t5 * t6 * t7 * t53 - 2.0 * t4 * t7 * t8 * t9 * t63);
+    let t225 = t6 * t70;
+    let t226 = t6 * t7 * t67;
+    let t227 = p.d4 * p.m6 * p.r6z * t7;
+    let t228 = t224 + 2.0 * t225 + 2.0 * t226 - 2.0 * t227;
+    let t229 = t6 * t92 - t48 - t4 * t7 * t7 * t67;
+    let t230 = t5 * (2.0 * t5 * t6 * t7 * t67 - 2.0 * t4 * t7 * t8 * t9 * t90);
+    let t231 = p.a2 * p.m6 * p.r6z * t7;
+    let t232 = p.m6 * p.r6z * t2 * t4 * t6;
+    let t233 = p.a2 * p.m6 * p.r6z * t2 * t4 * t6;
+    let t234 = t6 * t119;
+    let t235 = t4 * t7 * t7 * t53;
+    let t236 = t1
+        * (2.0 * t3
+            * (t0 * (t2 * t228 + 2.0 * t3 * t229 + p.a2 * p.m6 * p.r6z * t4 * t6)
+                + t1
+                    * (t3 * (2.0 * t223 + 2.0 * t227 + t230 + 2.0 * t6 * t105)
+                        + 2.0 * t2 * t229 - t231))
+            + t1 * (t224 + 2.0 * t225 + 2.0 * t226 - 2.0 * t227 + 2.0 * t233)
+            + 2.0 * t0 * (t48 + t234 - t235 + p.a2 * p.m6 * p.r6z * t2 * t7));
+    let t237 = t3 * (2.0 * t231 + t3 * t228 + 2.0 * t2 * (t48 + t234 - t235));
+    let t238 = t6 * t133;
+    let t239 = p.i6yy * t8 * t9;
+    let t240 = p.i6xx * t8 * t9;
+    let t241 = 2.0 * t239 - 2.0 * t240;
+    let t242 = t7 * t7 * t241;
+    let t243 = 4.0 * t240 - 4.0 * t239 + t242;
+    let t244 = 2.0 * t240 - 2.0 * t239;
+    let t245 = t7 * t7 * t244;
+    let t246 = 2.0 * t239 - 2.0 * t240
+        + t5
+            * (t5 * t243 - 2.0 * t4 * t6 * t9 * t9 * t63 + 2.0 * t4 * t6 * t8 * t8 * t63)
+        + 2.0 * t245;
+    let t247 = t4 * t6 * t244 - t5 * t9 * t9 * t90 + t5 * t8 * t8 * t90;
+    let t248 = t5
+        * (t5 * (4.0 * t239 - 4.0 * t240 + t245) - 2.0 * t4 * t6 * t9 * t9 * t90
+            + 2.0 * t4 * t6 * t8 * t8 * t90);
+    let t249 = t4 * t6 * t241 - t5 * t9 * t9 * t63 + t5 * t8 * t8 * t63;
+    let t250 = t1
+        * (2.0 * t3
+            * (t0 * (t2 * t246 + 2.0 * t3 * t7 * t247)
+                + t1
+                    * (t3 * (2.0 * t240 - 2.0 * t239 + 2.0 * t242 + t248)
+                        + 2.0 * t2 * t7 * t247)) + t1 * t246 + 2.0 * t0 * t7 * t249);
+    let t251 = t3 * (t3 * t246 + 2.0 * t2 * t7 * t249);
+    let t252 = t1 * (t2 * t143 - t145);
+    let t253 = t0 * (t138 - t3 * t150);
+    let t254 = t4 * t136 + t5 * (2.0 * t102 - t62) - p.d3 * p.m6 * p.r6z * t5 * t7;
+    let t255 = t1 * (t2 * t254 + t3 * t7 * (t117 - t91) - p.a2 * p.m6 * p.r6z * t4 * t7);
+    let t256 = t89 - t118;
+    let t257 = t0 * (t3 * t254 + t2 * t7 * t256);
+    let t258 = p.a3 * p.m6 * p.r6z * t6;
+    let t259 = t5 * t7 * t8 * t9 * t90;
+    let t260 = t5 * (2.0 * t4 * t6 * t7 * t53 - t258 - 2.0 * t259) - t203
+        + p.d3 * p.m6 * p.r6z * t4 * t6;
+    let t261 = p.d3 * p.m6 * p.r6z * t7;
+    let t262 = t1
+        * (t2 * t260 + t3 * (t6 * t141 - t5 * t7 * t7 * t53 - t261)
+            - p.a2 * p.m6 * p.r6z * t5 * t6);
+    let t263 = t6 * t148;
+    let t264 = t5 * t7 * t7 * t67;
+    let t265 = t0 * (t3 * t260 + t2 * (t261 + t263 - t264));
+    let t266 = t5 * t6 * t9 * t9 * t90;
+    let t267 = t5 * t6 * t8 * t8 * t90;
+    let t268 = t6 * t8 * t8 * t63 - t6 * t9 * t9 * t63
+        + t5 * (t4 * t243 - 2.0 * t266 + 2.0 * t267);
+    let t269 = t1
+        * (t2 * t268
+            + t3 * t7 * (t5 * t6 * t241 - t4 * t9 * t9 * t90 + t4 * t8 * t8 * t90));
+    let t270 = t5 * t6 * t244 - t4 * t9 * t9 * t63 + t4 * t8 * t8 * t63;
+    let t271 = t7 * t270;
+    let t272 = t0 * (t3 * t268 + t2 * t7 * t270);
+    let t273 = t4 * (t0 * t2 * t60 - t1 * t3 * t60);
+    let t274 = t5 * t6 * t8 * t9 * (p.i6xx * (t10 - t11) + p.i6yy * (t11 - t10));
+    let t275 = t5 * (t7 * (t0 * t156 - t1 * t154) + t273 + 2.0 * t274);
+    let t276 = p.d3 * (t0 * t163 - t1 * t162);
+    let t277 = t0 * t164;
+    let t278 = t1 * t166;
+    let t279 = t8 * t9 * (p.i6xx * (t277 - t32) + p.i6yy * (t33 - t278));
+    let t280 = t0 * t172;
+    let t281 = p.m3 * p.r3y * (t280 - t1 * t171);
+    let t282 = t8 * t9 * (p.i6xx * (t277 + t278) + p.i6yy * t34);
+    let t283 = t4 * t160;
+    let t284 = t5
+        * (t7 * (-t0 * t3 * t5 * t7 * t53 - t1 * t2 * t5 * t7 * t53) - t5 * t158
+            + 2.0 * t4 * t6 * t8 * t9 * t159);
+    let t285 = p.d3
+        * (-p.m6 * p.r6z * t0 * t3 * t5 * t7 - p.m6 * p.r6z * t1 * t2 * t5 * t7);
+    let t286 = t0 * t2 * t5 * t7;
+    let t287 = t1 * t3 * t5 * t7;
+    let t288 = t8 * t9 * (p.i6xx * (t286 - t287) + p.i6yy * (t287 - t286));
+    let t289 = t5
+        * (t6 * t157
+            + t7
+                * (t0 * (t3 * t4 * t6 * t53 - t2 * t7 * t67)
+                    + t1 * (t2 * t4 * t6 * t53 - t3 * t7 * t53))
+            - 2.0 * t5 * t7 * t8 * t9 * t159);
+    let t290 = p.m6 * p.r6z * t3 * t7;
+    let t291 = p.d3
+        * (t0 * (p.m6 * p.r6z * t2 * t7 + p.m6 * p.r6z * t3 * t4 * t6)
+            + t1 * (t232 - t290));
+    let t292 = t1 * t189;
+    let t293 = 4.0 * t240 - 4.0 * t239;
+    let t294 = t5
+        * (t7
+            * (t0 * (t2 * t6 * t244 + t3 * t4 * t7 * t241)
+                + t1 * (t2 * t4 * t7 * t241 + t3 * t6 * t241))
+            + t4 * (t0 * t3 * t293 + t1 * t2 * t293) - 2.0 * t5 * t6 * t9 * t9 * t159
+            + 2.0 * t5 * t6 * t8 * t8 * t159);
+    let t295 = t9 * t9 * t168;
+    let t296 = t8 * t8 * t168;
+    let t297 = t7 * (t0 * t178 - t1 * t175);
+    let t298 = t1 * t2 * t180;
+    let t299 = t0 * t3 * t181;
+    let t300 = t7 * (t0 * (t176 - t3 * t174) + t1 * (t2 * t177 - t173));
+    let t301 = t0 * t3 * t180;
+    let t302 = t1 * t2 * t181;
+    let t303 = t6 * t179;
+    let t304 = t7
+        * (t0 * (t2 * t6 * t53 - t3 * t4 * t7 * t53)
+            + t1 * (t3 * t6 * t67 - t2 * t4 * t7 * t53));
+    let t305 = t7
+        * (t0 * (t3 * t249 + t2 * t7 * t241) + t1 * (t2 * t249 + t3 * t7 * t244));
+    let t306 = t0 * t187;
+    let t307 = t5 * (t306 - t1 * t186);
+    let t308 = t8 * t9 * (p.i6xx * (t194 - t292) + p.i6yy * (t26 - t27));
+    let t309 = p.d3 * p.m6 * p.r6z * (t30 - t191);
+    let t310 = t5 * (t306 + t1 * (p.a3 * p.m6 * p.r6z * t2 * t6 - t184));
+    let t311 = p.d3 * p.m6 * p.r6z * t31;
+    let t312 = t4 * t188;
+    let t313 = t0 * t3 * t5 * t6;
+    let t314 = t1 * t2 * t5 * t6;
+    let t315 = t8 * t9 * (p.i6xx * (t313 + t314) + p.i6yy * (-t313 - t314));
+    let t316 = p.d3 * p.m6 * p.r6z * (t0 * t2 * t5 * t6 - t1 * t3 * t5 * t6);
+    let t317 = t5 * (t0 * t3 * t244 + t1 * t2 * t244);
+    let t318 = t9 * t9 * t193;
+    let t319 = t8 * t8 * t193;
+    let t320 = p.i6zz * (t28 - t29);
+    let t321 = p.i6zz * t165;
+    let t322 = p.i6zz * (t1 * t2 * t5 * t7 + t0 * t3 * t5 * t7);
+    let t323 = p.i6zz * t192;
+    let t324 = 2.0 * t122 - 2.0 * t209;
+    let t325 = p.a2 * (2.0 * t290 - 2.0 * t232);
+    let t326 = p.a3 * p.m6 * p.r6z * t4 * t6;
+    let t327 = p.a2 * (t290 - t232);
+    let t328 = t6 * t200;
+    let t329 = p.a2 * p.m6 * p.r6z * t3 * t7;
+    let t330 = t5 * t201;
+    let t331 = t4 * t244;
+    let t332 = p.i6zz * t4 * t7;
+    let t333 = p.i6zz * t5 * t6;
+    let t334 = t5 * t183;
+    let t335 = t7 * t9 * t9 * t63;
+    let t336 = t7 * t8 * t8 * t63;
+    let t337 = p.i6zz * t7;
+    let t338 = 0.5 * t204 + 0.5 * t205;
+    let t339 = 0.5 * t206 + 0.5 * t207 + 0.5 * t208 - t210;
+    let t340 = t218 + 0.5 * t220 + 0.5 * t221 + t222;
+    let t341 = 0.5 * t223 - t233 + 0.5 * t236 + 0.5 * t237 + 0.5 * t238;
+    let t342 = 0.5 * t242 + 0.5 * t250 + 0.5 * t251;
+    let t343 = dq2 * t338 + dq3 * t339 + dq4 * t340 + dq5 * t341 + dq6 * t342;
+    let t344 = 0.5 * t252 + 0.5 * t253 + 0.5 * t275 + 0.5 * t276 + 0.5 * t279
+        + 0.5 * t281;
+    let t345 = 0.5 * t255 + 0.5 * t257 + 0.5 * t297 - 0.5 * t298 + 0.5 * t299;
+    let t346 = 0.5 * t262 + 0.5 * t265 + 0.5 * t307 + 0.5 * t308 + 0.5 * t309;
+    let t347 = 0.5 * t269 + 0.5 * t272 + 0.5 * t320;
+    let t348 = dq1 * t338 + dq2 * (t0 * t144 - t1 * t151) + dq3 * t344 + dq4 * t345
+        + dq5 * t346 + dq6 * t347;
+    let t349 = 0.5 * t283 + 0.5 * t284 + 0.5 * t285 + 0.5 * t288 + 0.5 * t300
+        - 0.5 * t301 + 0.5 * t302;
+    let t350 = 0.5 * t289 + 0.5 * t291
+        + t8 * t9 * (p.i6xx * t195 + p.i6yy * (t26 + t292)) + 0.5 * t310 + 0.5 * t311;
+    let t351 = 0.5 * t294 - 0.5 * t295 + 0.5 * t296 + 0.5 * t321;
+    let t352 = dq1 * t339 + dq2 * t344
         + dq3
-            * (t513 - t512 - t520 - t521 + t522 + t530 + t531 + t532 + t611
-                + p.m4 * (t209 * t423 + p.a3 * t425 + t210 * t426)
-                + p.m5 * (t241 * t431 + p.d4 * t9 * t434 + t242 * t435)
-                + p.m6 * (t276 * t439 + t277 * t442 + t242 * t443)) + dq4 * t802
-        + dq5 * t803 + dq6 * t804;
-    let t806 = 0.5 * t636 + 0.5 * t637 - 0.5 * t638 + 0.5 * t639 + 0.5 * t640
-        + 0.5 * t641 + 0.5 * t642 - 0.5 * t643 - 0.5 * t644 - 0.5 * t645 + 0.5 * t646
-        - 0.5 * t657 + 0.5 * t658 - 0.5 * t659 - 0.5 * t660;
-    let t807 = 0.5 * t647 - 0.5 * t648 + 0.5 * t649 - 0.5 * t650 - 0.5 * t651
-        + 0.5 * t670 + 0.5 * t671;
-    let t808 = dq1 * t793 + dq2 * t798 + dq3 * t802
-        + dq4
-            * (p.i5xx * t11 * t457 + p.i5zz * t10 * t452
-                + p.m6 * (-p.r6z * t11 * t13 * t469 - p.r6z * t11 * t12 * t473)
-                + p.i6xx * t11 * t12 * t470 - p.i6yy * t11 * t13 * t466
-                + p.i6zz * t10 * t452) + dq5 * t806 + dq6 * t807;
-    let t809 = 0.5 * t661 - 0.5 * t662 - 0.5 * t663 + 0.5 * t664 - 0.5 * t665
-        - 0.5 * t672 - 0.5 * t673 - 0.5 * t674 + 0.5 * t675;
-    let t810 = dq1 * t794 + dq2 * t799 + dq3 * t803 + dq4 * t806
+            * (t5
+                * (t273 + 2.0 * t274
+                    + t7 * (t0 * (t155 - t3 * t88) + t1 * (t2 * t116 - t153)))
+                + p.d3 * (t0 * (t112 - t196) + t1 * (t2 * t94 - t161)) + t282
+                + p.m3 * p.r3y * (t280 + t1 * (-t169 - t170))) + dq4 * t349 + dq5 * t350
+        + dq6 * t351;
+    let t353 = 0.5 * t303 + 0.5 * t304 + 0.5 * t312 + 0.5 * t315 + 0.5 * t316;
+    let t354 = 0.5 * t305 + 0.5 * t322;
+    let t355 = dq1 * t340 + dq2 * t345 + dq3 * t349
+        + dq4 * t7
+            * (t0 * (t3 * t219 + p.m6 * p.r6z * t2 * t44 + p.a2 * p.m6 * p.r6z * t5)
+                + t1 * (t2 * t219 + p.m6 * p.r6z * t3 * (-t42 - t43))) + dq5 * t353
+        + dq6 * t354;
+    let t356 = 0.5 * t317 - 0.5 * t318 + 0.5 * t319 + 0.5 * t323;
+    let t357 = dq1 * t341 + dq2 * t346 + dq3 * t350 + dq4 * t353
         + dq5
-            * (p.m6 * (p.r6z * t13 * t495 - p.r6z * t12 * t491) - p.i6xx * t13 * t492
-                - p.i6yy * t12 * t488) + dq6 * t809;
-    let t811 = dq1 * t795 + dq2 * t800 + dq3 * t804 + dq4 * t807 + dq5 * t809;
-    let t812 = 0.5 * t533 + 0.5 * t534 + 0.5 * t541 + 0.5 * t547 - 0.5 * t611
-        - 0.5 * t612 - 0.5 * t613 - 0.5 * t614;
-    let t813 = 0.5 * t549 - 0.5 * t550 - 0.5 * t551 - 0.5 * t552 + 0.5 * t553
-        + 0.5 * t560 - 0.5 * t561 - 0.5 * t562 + 0.5 * t563 - 0.5 * t564 + 0.5 * t565
-        + 0.5 * t566 + 0.5 * t574 + 0.5 * t575 + 0.5 * t576 + 0.5 * t577 + 0.5 * t578
-        + 0.5 * t579 + 0.5 * t580 - 0.5 * t628 - 0.5 * t629 - 0.5 * t630 - 0.5 * t631
-        - 0.5 * t632 + 0.5 * t633 - 0.5 * t634;
-    let t814 = 0.5 * t585 + 0.5 * t586 - 0.5 * t587 + 0.5 * t588 + 0.5 * t589
-        + 0.5 * t595 + 0.5 * t596 + 0.5 * t597 - 0.5 * t598 + 0.5 * t599 + 0.5 * t600
-        + 0.5 * t601 + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655;
-    let t815 = 0.5 * t606 + 0.5 * t607 + 0.5 * t608 + 0.5 * t609 + 0.5 * t610
-        + 0.5 * t666 - 0.5 * t667 + 0.5 * t668 + 0.5 * t669;
-    let t816 = dq1
-        * (t317 - t315 - t316 - 0.5 * t329 - t330 - t331 - 0.5 * t363 - t364 - t365
-            - t366 - 0.5 * t390 - t391 - t392 - t393 - 0.5 * t413 - t414 - t415 - t416
-            + p.m4 * (t204 * t297 + t190 * t300 + t208 * t301)
-            + p.m5 * (t235 * t304 + t236 * t307 + t238 * t308)
-            + p.m6 * (t268 * t310 + t269 * t313 + t270 * t314)) + dq3 * t812 + dq4 * t813
-        + dq5 * t814 + dq6 * t815;
-    let t817 = 0.5 * t676 + 0.5 * t677 + 0.5 * t678 + 0.5 * t679;
-    let t818 = 0.5 * t680 + t681 - t682 + 0.5 * t683 + t684 - t685 + t686 + 0.5 * t687
-        + t688 + t689 + t690;
-    let t819 = 0.5 * t691 - t692 + t693 + 0.5 * t694 + t695 - t696 + t697;
-    let t820 = 0.5 * t698 + t699 + t700;
-    let t821 = dq2
-        * (0.5 * p.m5
-            * (2.0 * t236 * t519 - 2.0 * t8 * t235 * t516 + 2.0 * t8 * t238 * t518)
-            + 0.5 * p.m6 * (2.0 * t268 * t525 + 2.0 * t269 * t528 + 2.0 * t270 * t529))
-        + dq3 * t817 + dq4 * t818 + dq5 * t819 + dq6 * t820;
-    let t822 = t681 - t682 + t684 - t685 + t686 + t688 + t689 + t690 + 0.5 * t701
-        + 0.5 * t702 + 0.5 * t703 + 0.5 * t707;
-    let t823 = t693 - t692 + t695 - t696 + t697 + 0.5 * t704 + 0.5 * t705 + 0.5 * t727;
-    let t824 = t699 + t700 + 0.5 * t706;
-    let t825 = dq6 * t824;
-    let t826 = dq1 * t812 + dq2 * t817
-        + dq3
-            * (p.m3 * (-p.a2 * p.r3z * t6 - p.a2 * t7 * t193)
-                + p.m4
-                    * (p.a2 * t6 * t8 * t209 - p.a2 * p.a3 * t7 + p.a2 * t6 * t9 * t210)
-                + p.m5 * (t241 * t537 + p.d4 * t9 * t539 + t242 * t540)
-                + p.m6 * (t276 * t543 + t277 * t545 + t242 * t546)) + dq4 * t822
-        + dq5 * t823 + t825;
-    let t827 = 0.5 * t711 - 0.5 * t712 - 0.5 * t713 + 0.5 * t714 + 0.5 * t715
-        + 0.5 * t716 + 0.5 * t717 - 0.5 * t718 + 0.5 * t719 - 0.5 * t720 + 0.5 * t721
-        - 0.5 * t728 + 0.5 * t729 - 0.5 * t730 - 0.5 * t731;
-    let t828 = 0.5 * t722 - 0.5 * t723 + 0.5 * t724 - 0.5 * t725 - 0.5 * t726
-        + 0.5 * t739;
-    let t829 = dq1 * t813 + dq2 * t818 + dq3 * t822
-        + dq4
-            * (t709 - t708
-                + p.m6 * (-p.r6z * t11 * t13 * t569 - p.r6z * t11 * t12 * t572)
-                + p.i6xx * t11 * t12 * t570 - p.i6yy * t11 * t13 * t567 + t710)
-        + dq5 * t827 + dq6 * t828;
-    let t830 = 0.5 * t734 - 0.5 * t735 - 0.5 * t736 + 0.5 * t737 - 0.5 * t738
-        + 0.5 * t740;
-    let t831 = dq1 * t814 + dq2 * t819 + dq3 * t823 + dq4 * t827
-        + dq5 * (p.m6 * (p.r6z * t13 * t593 - p.r6z * t12 * t591) - t732 + t733)
-        + dq6 * t830;
-    let t832 = dq1 * t815 + dq2 * t820 + dq3 * t824 + dq4 * t828 + dq5 * t830;
-    let t833 = 0.5 * t611 - 0.5 * t533 - 0.5 * t534 - 0.5 * t541 - 0.5 * t547
-        + 0.5 * t612 + 0.5 * t613 + 0.5 * t614;
-    let t834 = 0.5 * t553 - 0.5 * t550 - 0.5 * t551 - 0.5 * t552 - 0.5 * t561
-        - 0.5 * t562 + 0.5 * t563 - 0.5 * t564 + 0.5 * t565 + 0.5 * t566 + 0.5 * t575
-        + 0.5 * t576 + 0.5 * t577 + 0.5 * t578 + 0.5 * t579 + 0.5 * t580 + 0.5 * t616
-        + 0.5 * t617 + 0.5 * t620 - 0.5 * t628 - 0.5 * t629 - 0.5 * t630 - 0.5 * t632
-        + 0.5 * t633 - 0.5 * t634 - 0.5 * t635;
-    let t835 = 0.5 * t586 - 0.5 * t587 + 0.5 * t588 + 0.5 * t589 + 0.5 * t596
-        + 0.5 * t597 - 0.5 * t598 + 0.5 * t599 + 0.5 * t600 + 0.5 * t601 + 0.5 * t622
-        + 0.5 * t625 + 0.5 * t652 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656;
-    let t836 = 0.5 * t607 + 0.5 * t608 + 0.5 * t609 + 0.5 * t610 + 0.5 * t627
-        + 0.5 * t666 - 0.5 * t667 + 0.5 * t668 + 0.5 * t669;
-    let t837 = dq1
-        * (p.m4 * (t209 * t297 + p.a3 * t300 + t210 * t301) - t330 - t331 - t364 - t365
-            - t366 - t391 - t392 - t393 - t414 - t415 - t416 - 0.5 * t417 - 0.5 * t427
-            - 0.5 * t436 - 0.5 * t444
-            + p.m5 * (t241 * t304 + p.d4 * t9 * t307 + t242 * t308)
-            + p.m6 * (t276 * t310 + t277 * t313 + t242 * t314)) + dq2 * t833 + dq4 * t834
-        + dq5 * t835 + dq6 * t836;
-    let t838 = t681 - t682 + t684 - t685 + t686 + t688 + t689 + t690 + 0.5 * t701
-        + 0.5 * t702 + 0.5 * t703 - 0.5 * t707;
-    let t839 = t693 - t692 + t695 - t696 + t697 + 0.5 * t704 + 0.5 * t705 - 0.5 * t727;
-    let t840 = t825 + dq1 * t833
-        + dq2
-            * (p.m5 * (p.d4 * t9 * t519 - t8 * t241 * t516 + t8 * t242 * t518)
-                - 0.5 * t676 - 0.5 * t677 - 0.5 * t678 - 0.5 * t679
-                + p.m6 * (t276 * t525 + t277 * t528 + t242 * t529)) + dq4 * t838
-        + dq5 * t839;
-    let t841 = t681 - t682 + t684 - t685 + t686 + t688 + t689 + t690 + 0.5 * t741
-        + 0.5 * t743 + 0.5 * t744;
-    let t842 = t693 - t692 + t695 - t696 + t697 + 0.5 * t746 + 0.5 * t747;
-    let t843 = t699 + t700 + 0.5 * t748;
-    let t844 = dq4 * t841 + dq5 * t842 + dq6 * t843;
-    let t845 = 0.5 * t711 - 0.5 * t712 - 0.5 * t713 + 0.5 * t714 + 0.5 * t719
-        - 0.5 * t720 + 0.5 * t721 - 0.5 * t728 - p.d4 * p.m6 * p.r6z * t9 * t10
-        + 0.5 * t750 - 0.5 * t751 + 0.5 * t753 - 0.5 * t754 - 0.5 * t755 + 0.5 * t756
-        - 0.5 * t758 - 0.5 * t765 - 0.5 * t766 - 0.5 * t767 + 0.5 * t768;
-    let t846 = 0.5 * t739 + 0.5 * t759 - 0.5 * t760 + t761 - 0.5 * t762 + 0.5 * t763
-        - t764;
-    let t847 = dq1 * t834 + dq2 * t838 + dq3 * t841
-        + dq4
-            * (t709 - t708 + t710 + t732 - t733 - t749
-                - p.m6 * p.r6z * p.r6z * t8 * t10 * t11 - p.i6xx * t8 * t10 * t11
-                + p.i6xx * t8 * t10 * t11 * t13 * t13
-                - p.i6yy * t8 * t10 * t11 * t13 * t13) + dq5 * t845 + dq6 * t846;
-    let t848 = 0.5 * t740 + t769 - 0.5 * t770 + 0.5 * t771 - t772 + 0.5 * t773
-        - 0.5 * t774;
-    let t849 = dq1 * t835 + dq2 * t839 + dq3 * t842 + dq4 * t845
-        + dq5 * (t733 - t732 - t749 - p.a3 * p.m6 * p.r6z * t10) + dq6 * t848;
-    let t850 = dq1 * t836 + dq2 * t824 + dq3 * t843 + dq4 * t846 + dq5 * t848;
-    let t851 = 0.5 * t550 - 0.5 * t549 + 0.5 * t551 + 0.5 * t552 - 0.5 * t553
-        - 0.5 * t560 + 0.5 * t561 + 0.5 * t562 - 0.5 * t563 + 0.5 * t564 - 0.5 * t565
-        - 0.5 * t566 - 0.5 * t574 - 0.5 * t575 - 0.5 * t576 - 0.5 * t577 - 0.5 * t578
-        - 0.5 * t579 - 0.5 * t580 + 0.5 * t628 + 0.5 * t629 + 0.5 * t630 + 0.5 * t631
-        + 0.5 * t632 - 0.5 * t633 + 0.5 * t634;
-    let t852 = 0.5 * t550 + 0.5 * t551 + 0.5 * t552 - 0.5 * t553 + 0.5 * t561
-        + 0.5 * t562 - 0.5 * t563 + 0.5 * t564 - 0.5 * t565 - 0.5 * t566 - 0.5 * t575
-        - 0.5 * t576 - 0.5 * t577 - 0.5 * t578 - 0.5 * t579 - 0.5 * t580 - 0.5 * t616
-        - 0.5 * t617 - 0.5 * t620 + 0.5 * t628 + 0.5 * t629 + 0.5 * t630 + 0.5 * t632
-        - 0.5 * t633 + 0.5 * t634 + 0.5 * t635;
-    let t853 = 0.5 * t636 + 0.5 * t637 - 0.5 * t638 + 0.5 * t639 + 0.5 * t640
-        + 0.5 * t641 + 0.5 * t642 - 0.5 * t643 - 0.5 * t644 - 0.5 * t645 + 0.5 * t646
-        + 0.5 * t657 - 0.5 * t658 + 0.5 * t659 + 0.5 * t660;
-    let t854 = 0.5 * t647 - 0.5 * t648 + 0.5 * t649 - 0.5 * t650 - 0.5 * t651
-        - 0.5 * t670 - 0.5 * t671;
-    let t855 = dq1
-        * (p.m6 * (-p.r6z * t11 * t13 * t310 - p.r6z * t11 * t12 * t313) - 0.5 * t448
-            - t449 - t450 - 0.5 * t462 - t463 - t464 - t465 - 0.5 * t475 - t476 - t477
-            - t478) + dq2 * t851 + dq3 * t852 + dq5 * t853 + dq6 * t854;
-    let t856 = t682 - t681 - t684 + t685 - t686 - t688 - t689 - t690 - 0.5 * t701
-        - 0.5 * t702 - 0.5 * t703 + 0.5 * t707;
-    let t857 = 0.5 * t711 - 0.5 * t712 - 0.5 * t713 + 0.5 * t714 + 0.5 * t715
-        + 0.5 * t716 + 0.5 * t717 - 0.5 * t718 + 0.5 * t719 - 0.5 * t720 + 0.5 * t721
-        + 0.5 * t728 - 0.5 * t729 + 0.5 * t730 + 0.5 * t731;
-    let t858 = 0.5 * t722 - 0.5 * t723 + 0.5 * t724 - 0.5 * t725 - 0.5 * t726
-        - 0.5 * t739;
-    let t859 = dq1 * t851
-        + dq2
-            * (t682 - 0.5 * t680 - t681 - 0.5 * t683 - t684 + t685 - t686 - 0.5 * t687
-                - t688 - t689 - t690
-                + p.m6 * (-p.r6z * t11 * t13 * t525 - p.r6z * t11 * t12 * t528))
-        + dq3 * t856 + dq5 * t857 + dq6 * t858;
-    let t860 = 0.5 * t711 - 0.5 * t712 - 0.5 * t713 + 0.5 * t714 + 0.5 * t719
-        - 0.5 * t720 + 0.5 * t721 + 0.5 * t728 + 0.5 * t750 - 0.5 * t751 - t752
-        + 0.5 * t753 - 0.5 * t754 - 0.5 * t755 + 0.5 * t756 + t757 - 0.5 * t758
-        + 0.5 * t765 + 0.5 * t766 + 0.5 * t767 - 0.5 * t768;
-    let t861 = 0.5 * t759 - 0.5 * t739 - 0.5 * t760 + t761 - 0.5 * t762 + 0.5 * t763
-        - t764;
-    let t862 = dq1 * t852 + dq2 * t856
-        + dq3
-            * (t682 - t681 - t684 + t685 - t686 - t688 - t689 - t690 - 0.5 * t741
-                - 0.5 * t743 - 0.5 * t744) + dq5 * t860 + dq6 * t861;
-    let t863 = t775 + t776 + t777 - t778 + t779 - t780 - t781;
-    let t864 = t782 - t783;
-    let t865 = dq5 * t863 + dq6 * t864;
-    let t866 = 0.5 * t784 - 0.5 * t785 - 0.5 * t786 + 0.5 * t787 - 0.5 * t788;
-    let t867 = dq1 * t853 + dq2 * t857 + dq3 * t860 + dq4 * t863
-        + dq5 * (p.i6yy * t10 * t12 * t13 - p.i6xx * t10 * t12 * t13) + dq6 * t866;
-    let t868 = dq1 * t854 + dq2 * t858 + dq3 * t861 + dq4 * t864 + dq5 * t866;
-    let t869 = 0.5 * t587 - 0.5 * t585 - 0.5 * t586 - 0.5 * t588 - 0.5 * t589
-        - 0.5 * t595 - 0.5 * t596 - 0.5 * t597 + 0.5 * t598 - 0.5 * t599 - 0.5 * t600
-        - 0.5 * t601 - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655;
-    let t870 = 0.5 * t587 - 0.5 * t586 - 0.5 * t588 - 0.5 * t589 - 0.5 * t596
-        - 0.5 * t597 + 0.5 * t598 - 0.5 * t599 - 0.5 * t600 - 0.5 * t601 - 0.5 * t622
-        - 0.5 * t625 - 0.5 * t652 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656;
-    let t871 = 0.5 * t638 - 0.5 * t636 - 0.5 * t637 - 0.5 * t639 - 0.5 * t640
-        - 0.5 * t641 - 0.5 * t642 + 0.5 * t643 + 0.5 * t644 + 0.5 * t645 - 0.5 * t646
-        - 0.5 * t657 + 0.5 * t658 - 0.5 * t659 - 0.5 * t660;
-    let t872 = 0.5 * t661 - 0.5 * t662 - 0.5 * t663 + 0.5 * t664 - 0.5 * t665
-        + 0.5 * t672 + 0.5 * t673 + 0.5 * t674 - 0.5 * t675;
-    let t873 = dq1
-        * (p.m6 * (p.r6z * t13 * t313 - p.r6z * t12 * t310) - 0.5 * t485 - t486 - t487
-            - 0.5 * t497 - t498 - t499 - t500) + dq2 * t869 + dq3 * t870 + dq4 * t871
-        + dq6 * t872;
-    let t874 = t692 - t693 - t695 + t696 - t697 - 0.5 * t704 - 0.5 * t705 + 0.5 * t727;
-    let t875 = 0.5 * t712 - 0.5 * t711 + 0.5 * t713 - 0.5 * t714 - 0.5 * t715
-        - 0.5 * t716 - 0.5 * t717 + 0.5 * t718 - 0.5 * t719 + 0.5 * t720 - 0.5 * t721
-        - 0.5 * t728 + 0.5 * t729 - 0.5 * t730 - 0.5 * t731;
-    let t876 = 0.5 * t734 - 0.5 * t735 - 0.5 * t736 + 0.5 * t737 - 0.5 * t738
-        - 0.5 * t740;
-    let t877 = dq1 * t869
-        + dq2
-            * (t692 - 0.5 * t691 - t693 - 0.5 * t694 - t695 + t696 - t697
-                + p.m6 * (p.r6z * t13 * t528 - p.r6z * t12 * t525)) + dq3 * t874
-        + dq4 * t875 + dq6 * t876;
-    let t878 = 0.5 * t712 - 0.5 * t711 + 0.5 * t713 - 0.5 * t714 - 0.5 * t719
-        + 0.5 * t720 - 0.5 * t721 - 0.5 * t728 - 0.5 * t750 + 0.5 * t751 + t752
-        - 0.5 * t753 + 0.5 * t754 + 0.5 * t755 - 0.5 * t756 - t757 + 0.5 * t758
-        - 0.5 * t765 - 0.5 * t766 - 0.5 * t767 + 0.5 * t768;
-    let t879 = t769 - 0.5 * t740 - 0.5 * t770 + 0.5 * t771 - t772 + 0.5 * t773
-        - 0.5 * t774;
-    let t880 = dq1 * t870 + dq2 * t874
-        + dq3 * (t692 - t693 - t695 + t696 - t697 - 0.5 * t746 - 0.5 * t747) + dq4 * t878
-        + dq6 * t879;
-    let t881 = 0.5 * t784 - 0.5 * t785 - 0.5 * t786 + 0.5 * t787 + 0.5 * t788;
-    let t882 = dq1 * t871 + dq2 * t875 + dq3 * t878
-        + dq4 * (t778 - t775 - t776 - t777 - t779 + t780 + t781) + dq6 * t881;
-    let t883 = t789 - t790;
-    let t884 = dq1 * t872 + dq2 * t876 + dq3 * t879 + dq4 * t881 + dq5 * t883;
-    let t885 = 0.5 * t667 - 0.5 * t606 - 0.5 * t607 - 0.5 * t608 - 0.5 * t609
-        - 0.5 * t610 - 0.5 * t666 - 0.5 * t668 - 0.5 * t669;
-    let t886 = 0.5 * t667 - 0.5 * t607 - 0.5 * t608 - 0.5 * t609 - 0.5 * t610
-        - 0.5 * t627 - 0.5 * t666 - 0.5 * t668 - 0.5 * t669;
-    let t887 = 0.5 * t648 - 0.5 * t647 - 0.5 * t649 + 0.5 * t650 + 0.5 * t651
-        + 0.5 * t670 + 0.5 * t671;
-    let t888 = 0.5 * t662 - 0.5 * t661 + 0.5 * t663 - 0.5 * t664 + 0.5 * t665
-        - 0.5 * t672 - 0.5 * t673 - 0.5 * t674 + 0.5 * t675;
-    let t889 = dq1 * (-0.5 * t507 - t508 - t509) + dq2 * t885 + dq3 * t886 + dq4 * t887
-        + dq5 * t888;
-    let t890 = -t699 - t700 - 0.5 * t706;
-    let t891 = 0.5 * t723 - 0.5 * t722 - 0.5 * t724 + 0.5 * t725 + 0.5 * t726
-        + 0.5 * t739;
-    let t892 = 0.5 * t735 - 0.5 * t734 + 0.5 * t736 - 0.5 * t737 + 0.5 * t738
-        + 0.5 * t740;
-    let t893 = dq1 * t885 + dq2 * (-0.5 * t698 - t699 - t700) + dq3 * t890 + dq4 * t891
-        + dq5 * t892;
-    let t894 = 0.5 * t739 - 0.5 * t759 + 0.5 * t760 - t761 + 0.5 * t762 - 0.5 * t763
-        + t764;
-    let t895 = 0.5 * t740 - t769 + 0.5 * t770 - 0.5 * t771 + t772 - 0.5 * t773
-        + 0.5 * t774;
-    let t896 = dq1 * t886 + dq2 * t890 + dq3 * (-t699 - t700 - 0.5 * t748) + dq4 * t894
-        + dq5 * t895;
-    let t897 = 0.5 * t785 - 0.5 * t784 + 0.5 * t786 - 0.5 * t787 - 0.5 * t788;
-    let t898 = dq1 * t887 + dq2 * t891 + dq3 * t894 + dq4 * (t783 - t782) + dq5 * t897;
-    let t899 = dq1 * t888 + dq2 * t892 + dq3 * t895 + dq4 * t897 + dq5 * (t790 - t789);
-    let t900 = p.i1yy
-        + p.m2 * (p.r2z * p.r2z * t2 * t2 + p.r2z * p.r2z * t3 * t3 + t175 * t175)
-        + p.i2xx * t3 * t3 + p.i2yy * t2 * t2
-        + p.m3 * (t186 * t186 + t187 * t187 + t188 * t188) + p.i3xx * t22 * t22
-        + p.i3zz * t16 * t16 + p.m4 * (t197 * t197 + t198 * t198 + t201 * t201)
-        + p.i4xx * t53 * t53 + p.i4yy * t16 * t16 + p.i4zz * t56 * t56
-        + p.m5 * (t224 * t224 + t225 * t225 + t226 * t226) + p.i5xx * t91 * t91
-        + p.i5yy * t92 * t92 + p.i5zz * t97 * t97
-        + p.m6 * (t260 * t260 + t261 * t261 + t262 * t262) + p.i6xx * t138 * t138
-        + p.i6yy * t145 * t145 + p.i6zz * t97 * t97;
-    let t901 = 1.0 / t900;
-    let t902 = p.i2zz + p.i3yy + p.m2 * (p.r2y * p.r2y + t174 * t174)
-        + p.m3 * (t192 * t192 + t191 * t191)
-        + p.m4 * (t204 * t204 + t190 * t190 + t208 * t208) + t213 + t214
-        + p.m5 * (t235 * t235 + t236 * t236 + t238 * t238) + t247 + t248 + t249
-        + p.m6 * (t268 * t268 + t269 * t269 + t270 * t270) + t282 + t283 + t284
-        - t286 * t286 * t900 * t901 * t901;
-    let t903 = 1.0 / t902;
-    let t904 = p.i3yy + p.m3 * (t191 * t193 - p.r3z * t192) + t213 + t214
-        + p.m4 * (t204 * t209 + p.a3 * t190 + t208 * t210) + t247 + t248 + t249
-        + p.m5 * (t235 * t241 + p.d4 * t9 * t236 + t238 * t242) + t282 + t283 + t284
-        + p.m6 * (t268 * t276 + t269 * t277 + t242 * t270)
-        - t286 * t287 * t900 * t901 * t901;
-    let t905 = t251 - t250
-        + p.m6 * (-p.r6z * t11 * t13 * t268 - p.r6z * t11 * t12 * t269)
-        + p.i6xx * t11 * t12 * t122 - p.i6yy * t11 * t13 * t123 + t285
-        - t286 * t288 * t900 * t901 * t901;
-    let t906 = t243 + p.m6 * (p.r6z * t13 * t269 - p.r6z * t12 * t268)
-        - p.i6xx * t13 * t122 - p.i6yy * t12 * t123 - t286 * t289 * t900 * t901 * t901;
-    let t907 = t278 - t286 * t290 * t900 * t901 * t901;
-    let t908 = p.i3yy + p.m3 * (p.r3z * p.r3z + t193 * t193) + t213 + t214
-        + p.m4 * (t209 * t209 + p.a3 * p.a3 + t210 * t210) + t247 + t248 + t249
-        + p.m5 * (t241 * t241 + p.d4 * p.d4 * t9 * t9 + t252) + t282 + t283 + t284
-        + p.m6 * (t252 + t276 * t276 + t277 * t277) - t287 * t287 * t900 * t901 * t901
-        - t902 * t903 * t903 * t904 * t904;
-    let t909 = 1.0 / t908;
-    let t910 = t251 - t250 + t285 - p.d4 * p.m6 * p.r6z * t9 * t11
-        - p.m6 * p.r6z * p.r6z * t9 * t10 * t11 - p.i6xx * t8 * t11 * t12 * t13
-        - p.i6xx * t9 * t10 * t11 + p.i6xx * t9 * t10 * t11 * t13 * t13
-        + p.i6yy * t8 * t11 * t12 * t13 - p.i6yy * t9 * t10 * t11 * t13 * t13
-        - t287 * t288 * t900 * t901 * t901 - t902 * t903 * t903 * t904 * t905;
-    let t911 = t243 - p.a3 * p.m6 * p.r6z * t11 + p.d4 * p.m6 * p.r6z * t8 * t10
-        + p.m6 * p.r6z * p.r6z * t8 + p.i6xx * t8 * t13 * t13
-        + p.i6xx * t9 * t10 * t12 * t13 + p.i6yy * t8 - p.i6yy * t8 * t13 * t13
-        - p.i6yy * t9 * t10 * t12 * t13 - t287 * t289 * t900 * t901 * t901
-        - t902 * t903 * t903 * t904 * t906;
-    let t912 = t278 - t287 * t290 * t900 * t901 * t901
-        - t902 * t903 * t903 * t904 * t907;
-    let t913 = p.i4yy + p.i5zz + p.i6zz + p.i5xx * t11 * t11
-        + p.i6yy * t11 * t11 * t13 * t13 + p.m6 * p.r6z * p.r6z * t11 * t11
-        - p.i5zz * t11 * t11 + p.i6xx * t11 * t11 - p.i6xx * t11 * t11 * t13 * t13
-        - p.i6zz * t11 * t11 - t288 * t288 * t900 * t901 * t901
-        - t902 * t903 * t903 * t905 * t905 - t908 * t909 * t909 * t910 * t910;
-    let t914 = 1.0 / t913;
-    let t915 = p.i6yy * t11 * t12 * t13 - p.i6xx * t11 * t12 * t13
-        - t288 * t289 * t900 * t901 * t901 - t902 * t903 * t903 * t905 * t906
-        - t908 * t909 * t909 * t910 * t911;
-    let t916 = p.i6zz * t10 - t288 * t290 * t900 * t901 * t901
-        - t902 * t903 * t903 * t905 * t907 - t908 * t909 * t909 * t910 * t912;
-    let t917 = p.i5yy + p.i6yy + p.i6xx * t13 * t13 + p.m6 * p.r6z * p.r6z
-        - p.i6yy * t13 * t13 - t289 * t289 * t900 * t901 * t901
-        - t902 * t903 * t903 * t906 * t906 - t908 * t909 * t909 * t911 * t911
-        - t913 * t914 * t914 * t915 * t915;
-    let t918 = 1.0 / t917;
-    let t919 = -t289 * t290 * t900 * t901 * t901 - t902 * t903 * t903 * t906 * t907
-        - t908 * t909 * t909 * t911 * t912 - t913 * t914 * t914 * t915 * t916;
-    let t920 = 1.0
-        / (p.i6zz - t290 * t290 * t900 * t901 * t901 - t902 * t903 * t903 * t907 * t907
-            - t908 * t909 * t909 * t912 * t912 - t913 * t914 * t914 * t916 * t916
-            - t917 * t918 * t918 * t919 * t919);
-    let t921 = -t286 * t901;
-    let t922 = -t287 * t901 - t903 * t904 * t921;
-    let t923 = -t903 * t904;
-    let t924 = -t288 * t901 - t903 * t905 * t921 - t909 * t910 * t922;
-    let t925 = -t903 * t905 - t909 * t910 * t923;
-    let t926 = -t909 * t910;
-    let t927 = -t289 * t901 - t903 * t906 * t921 - t909 * t911 * t922
-        - t914 * t915 * t924;
-    let t928 = -t903 * t906 - t909 * t911 * t923 - t914 * t915 * t925;
-    let t929 = -t909 * t911 - t914 * t915 * t926;
-    let t930 = -t914 * t915;
-    let t931 = -t290 * t901 - t903 * t907 * t921 - t909 * t912 * t922
-        - t914 * t916 * t924 - t918 * t919 * t927;
-    let t932 = -t903 * t907 - t909 * t912 * t923 - t914 * t916 * t925
-        - t918 * t919 * t928;
-    let t933 = -t909 * t912 - t914 * t916 * t926 - t918 * t919 * t929;
-    let t934 = -t914 * t916 - t918 * t919 * t930;
-    let t935 = -t918 * t919;
-    let t936 = t901 + t903 * t921 * t921 + t909 * t922 * t922 + t914 * t924 * t924
-        + t918 * t927 * t927 + t920 * t931 * t931;
-    let t937 = t903 * t921 + t909 * t922 * t923 + t914 * t924 * t925 + t918 * t927 * t928
-        + t920 * t931 * t932;
-    let t938 = t909 * t922 + t914 * t924 * t926 + t918 * t927 * t929
-        + t920 * t931 * t933;
-    let t939 = t914 * t924 + t918 * t927 * t930 + t920 * t931 * t934;
-    let t940 = t918 * t927 + t920 * t931 * t935;
-    let t941 = t920 * t931;
-    let t942 = t903 + t909 * t923 * t923 + t914 * t925 * t925 + t918 * t928 * t928
-        + t920 * t932 * t932;
-    let t943 = t909 * t923 + t914 * t925 * t926 + t918 * t928 * t929
-        + t920 * t932 * t933;
-    let t944 = t914 * t925 + t918 * t928 * t930 + t920 * t932 * t934;
-    let t945 = t918 * t928 + t920 * t932 * t935;
-    let t946 = t920 * t932;
-    let t947 = t909 + t914 * t926 * t926 + t918 * t929 * t929 + t920 * t933 * t933;
-    let t948 = t914 * t926 + t918 * t929 * t930 + t920 * t933 * t934;
-    let t949 = t918 * t929 + t920 * t933 * t935;
-    let t950 = t920 * t933;
-    let t951 = t914 + t918 * t930 * t930 + t920 * t934 * t934;
-    let t952 = t918 * t930 + t920 * t934 * t935;
-    let t953 = t920 * t934;
-    let t954 = t918 + t920 * t935 * t935;
-    let t955 = t920 * t935;
-    let t956 = 1.0 / p.r_weight[0];
-    let t957 = 1.0 / p.r_weight[1];
-    let t958 = 1.0 / p.r_weight[2];
-    let t959 = 1.0 / p.r_weight[3];
-    let t960 = 1.0 / p.r_weight[4];
-    let t961 = 1.0 / p.r_weight[5];
-    let t962 = -t796 * t936 - t816 * t937 - t837 * t938 - t855 * t939 - t873 * t940
-        - t889 * t941;
-    let t963 = -t801 * t936 - t821 * t937 - t840 * t938 - t859 * t939 - t877 * t940
-        - t893 * t941;
-    let t964 = -t805 * t936 - t826 * t937 - t844 * t938 - t862 * t939 - t880 * t940
-        - t896 * t941;
-    let t965 = -t808 * t936 - t829 * t937 - t847 * t938 - t865 * t939 - t882 * t940
-        - t898 * t941;
-    let t966 = -t810 * t936 - t831 * t937 - t849 * t938 - t867 * t939 - dq6 * t883 * t940
-        - t899 * t941;
-    let t967 = -t811 * t936 - t832 * t937 - t850 * t938 - t868 * t939 - t884 * t940;
-    let t968 = -t796 * t937 - t816 * t942 - t837 * t943 - t855 * t944 - t873 * t945
-        - t889 * t946;
-    let t969 = -t801 * t937 - t821 * t942 - t840 * t943 - t859 * t944 - t877 * t945
-        - t893 * t946;
-    let t970 = -t805 * t937 - t826 * t942 - t844 * t943 - t862 * t944 - t880 * t945
-        - t896 * t946;
-    let t971 = -t808 * t937 - t829 * t942 - t847 * t943 - t865 * t944 - t882 * t945
-        - t898 * t946;
-    let t972 = -t810 * t937 - t831 * t942 - t849 * t943 - t867 * t944 - dq6 * t883 * t945
-        - t899 * t946;
-    let t973 = -t811 * t937 - t832 * t942 - t850 * t943 - t868 * t944 - t884 * t945;
-    let t974 = -t796 * t938 - t816 * t943 - t837 * t947 - t855 * t948 - t873 * t949
-        - t889 * t950;
-    let t975 = -t801 * t938 - t821 * t943 - t840 * t947 - t859 * t948 - t877 * t949
-        - t893 * t950;
-    let t976 = -t805 * t938 - t826 * t943 - t844 * t947 - t862 * t948 - t880 * t949
-        - t896 * t950;
-    let t977 = -t808 * t938 - t829 * t943 - t847 * t947 - t865 * t948 - t882 * t949
-        - t898 * t950;
-    let t978 = -t810 * t938 - t831 * t943 - t849 * t947 - t867 * t948 - dq6 * t883 * t949
-        - t899 * t950;
-    let t979 = -t811 * t938 - t832 * t943 - t850 * t947 - t868 * t948 - t884 * t949;
-    let t980 = -t796 * t939 - t816 * t944 - t837 * t948 - t855 * t951 - t873 * t952
-        - t889 * t953;
-    let t981 = -t801 * t939 - t821 * t944 - t840 * t948 - t859 * t951 - t877 * t952
-        - t893 * t953;
-    let t982 = -t805 * t939 - t826 * t944 - t844 * t948 - t862 * t951 - t880 * t952
-        - t896 * t953;
-    let t983 = -t808 * t939 - t829 * t944 - t847 * t948 - t865 * t951 - t882 * t952
-        - t898 * t953;
-    let t984 = -t810 * t939 - t831 * t944 - t849 * t948 - t867 * t951 - dq6 * t883 * t952
-        - t899 * t953;
-    let t985 = -t811 * t939 - t832 * t944 - t850 * t948 - t868 * t951 - t884 * t952;
-    let t986 = -t796 * t940 - t816 * t945 - t837 * t949 - t855 * t952 - t873 * t954
-        - t889 * t955;
-    let t987 = -t801 * t940 - t821 * t945 - t840 * t949 - t859 * t952 - t877 * t954
-        - t893 * t955;
-    let t988 = -t805 * t940 - t826 * t945 - t844 * t949 - t862 * t952 - t880 * t954
-        - t896 * t955;
-    let t989 = -t808 * t940 - t829 * t945 - t847 * t949 - t865 * t952 - t882 * t954
-        - t898 * t955;
-    let t990 = -t810 * t940 - t831 * t945 - t849 * t949 - t867 * t952 - dq6 * t883 * t954
-        - t899 * t955;
-    let t991 = -t811 * t940 - t832 * t945 - t850 * t949 - t868 * t952 - t884 * t954;
-    let t992 = -t796 * t941 - t816 * t946 - t837 * t950 - t855 * t953 - t873 * t955
-        - t889 * t920;
-    let t993 = -t801 * t941 - t821 * t946 - t840 * t950 - t859 * t953 - t877 * t955
-        - t893 * t920;
-    let t994 = -t805 * t941 - t826 * t946 - t844 * t950 - t862 * t953 - t880 * t955
-        - t896 * t920;
-    let t995 = -t808 * t941 - t829 * t946 - t847 * t950 - t865 * t953 - t882 * t955
-        - t898 * t920;
-    let t996 = -t810 * t941 - t831 * t946 - t849 * t950 - t867 * t953 - dq6 * t883 * t955
-        - t899 * t920;
-    let t997 = -t811 * t941 - t832 * t946 - t850 * t950 - t868 * t953 - t884 * t955;
-    let t998 = t936 * t936 * t956 + t937 * t937 * t957 + t938 * t938 * t958
-        + t939 * t939 * t959 + t940 * t940 * t960 + t941 * t941 * t961;
-    let t999 = t936 * t937 * t956 + t937 * t942 * t957 + t938 * t943 * t958
-        + t939 * t944 * t959 + t940 * t945 * t960 + t941 * t946 * t961;
-    let t1000 = t936 * t938 * t956 + t937 * t943 * t957 + t938 * t947 * t958
-        + t939 * t948 * t959 + t940 * t949 * t960 + t941 * t950 * t961;
-    let t1001 = t936 * t939 * t956 + t937 * t944 * t957 + t938 * t948 * t958
-        + t939 * t951 * t959 + t940 * t952 * t960 + t941 * t953 * t961;
-    let t1002 = t936 * t940 * t956 + t937 * t945 * t957 + t938 * t949 * t958
-        + t939 * t952 * t959 + t940 * t954 * t960 + t941 * t955 * t961;
-    let t1003 = t936 * t941 * t956 + t937 * t946 * t957 + t938 * t950 * t958
-        + t939 * t953 * t959 + t940 * t955 * t960 + t920 * t941 * t961;
-    let t1004 = t937 * t937 * t956 + t942 * t942 * t957 + t943 * t943 * t958
-        + t944 * t944 * t959 + t945 * t945 * t960 + t946 * t946 * t961;
-    let t1005 = t937 * t938 * t956 + t942 * t943 * t957 + t943 * t947 * t958
-        + t944 * t948 * t959 + t945 * t949 * t960 + t946 * t950 * t961;
-    let t1006 = t937 * t939 * t956 + t942 * t944 * t957 + t943 * t948 * t958
-        + t944 * t951 * t959 + t945 * t952 * t960 + t946 * t953 * t961;
-    let t1007 = t937 * t940 * t956 + t942 * t945 * t957 + t943 * t949 * t958
-        + t944 * t952 * t959 + t945 * t954 * t960 + t946 * t955 * t961;
-    let t1008 = t937 * t941 * t956 + t942 * t946 * t957 + t943 * t950 * t958
-        + t944 * t953 * t959 + t945 * t955 * t960 + t920 * t946 * t961;
-    let t1009 = t938 * t938 * t956 + t943 * t943 * t957 + t947 * t947 * t958
-        + t948 * t948 * t959 + t949 * t949 * t960 + t950 * t950 * t961;
-    let t1010 = t938 * t939 * t956 + t943 * t944 * t957 + t947 * t948 * t958
-        + t948 * t951 * t959 + t949 * t952 * t960 + t950 * t953 * t961;
-    let t1011 = t938 * t940 * t956 + t943 * t945 * t957 + t947 * t949 * t958
-        + t948 * t952 * t959 + t949 * t954 * t960 + t950 * t955 * t961;
-    let t1012 = t938 * t941 * t956 + t943 * t946 * t957 + t947 * t950 * t958
-        + t948 * t953 * t959 + t949 * t955 * t960 + t920 * t950 * t961;
-    let t1013 = t939 * t939 * t956 + t944 * t944 * t957 + t948 * t948 * t958
-        + t951 * t951 * t959 + t952 * t952 * t960 + t953 * t953 * t961;
-    let t1014 = t939 * t940 * t956 + t944 * t945 * t957 + t948 * t949 * t958
-        + t951 * t952 * t959 + t952 * t954 * t960 + t953 * t955 * t961;
-    let t1015 = t939 * t941 * t956 + t944 * t946 * t957 + t948 * t950 * t958
-        + t951 * t953 * t959 + t952 * t955 * t960 + t920 * t953 * t961;
-    let t1016 = t940 * t940 * t956 + t945 * t945 * t957 + t949 * t949 * t958
-        + t952 * t952 * t959 + t954 * t954 * t960 + t955 * t955 * t961;
-    let t1017 = t940 * t941 * t956 + t945 * t946 * t957 + t949 * t950 * t958
-        + t952 * t953 * t959 + t954 * t955 * t960 + t920 * t955 * t961;
-    let t1018 = t941 * t941 * t956 + t946 * t946 * t957 + t950 * t950 * t958
-        + t953 * t953 * t959 + t955 * t955 * t960 + t920 * t920 * t961;
-    let t1019 = s2_7 * t998 + s2_8 * t999 + s2_9 * t1000 + s2_10 * t1001 + s2_11 * t1002
-        + s2_12 * t1003;
-    let t1020 = s2_7 * t999 + s2_8 * t1004 + s2_9 * t1005 + s2_10 * t1006 + s2_11 * t1007
-        + s2_12 * t1008;
-    let t1021 = s2_7 * t1000 + s2_8 * t1005 + s2_9 * t1009 + s2_10 * t1010
-        + s2_11 * t1011 + s2_12 * t1012;
-    let t1022 = s2_7 * t1001 + s2_8 * t1006 + s2_9 * t1010 + s2_10 * t1013
-        + s2_11 * t1014 + s2_12 * t1015;
-    let t1023 = s2_7 * t1002 + s2_8 * t1007 + s2_9 * t1011 + s2_10 * t1014
-        + s2_11 * t1016 + s2_12 * t1017;
-    let t1024 = s2_7 * t1003 + s2_8 * t1008 + s2_9 * t1012 + s2_10 * t1015
-        + s2_11 * t1017 + s2_12 * t1018;
-    let t1025 = s3_7 * t998 + s3_8 * t999 + s3_9 * t1000 + s3_10 * t1001 + s3_11 * t1002
-        + s3_12 * t1003;
-    let t1026 = s3_7 * t999 + s3_8 * t1004 + s3_9 * t1005 + s3_10 * t1006 + s3_11 * t1007
-        + s3_12 * t1008;
-    let t1027 = s3_7 * t1000 + s3_8 * t1005 + s3_9 * t1009 + s3_10 * t1010
-        + s3_11 * t1011 + s3_12 * t1012;
-    let t1028 = s3_7 * t1001 + s3_8 * t1006 + s3_9 * t1010 + s3_10 * t1013
-        + s3_11 * t1014 + s3_12 * t1015;
-    let t1029 = s3_7 * t1002 + s3_8 * t1007 + s3_9 * t1011 + s3_10 * t1014
-        + s3_11 * t1016 + s3_12 * t1017;
-    let t1030 = s3_7 * t1003 + s3_8 * t1008 + s3_9 * t1012 + s3_10 * t1015
-        + s3_11 * t1017 + s3_12 * t1018;
-    let t1031 = s4_7 * t998 + s4_8 * t999 + s4_9 * t1000 + s4_10 * t1001 + s4_11 * t1002
-        + s4_12 * t1003;
-    let t1032 = s4_7 * t999 + s4_8 * t1004 + s4_9 * t1005 + s4_10 * t1006 + s4_11 * t1007
-        + s4_12 * t1008;
-    let t1033 = s4_7 * t1000 + s4_8 * t1005 + s4_9 * t1009 + s4_10 * t1010
-        + s4_11 * t1011 + s4_12 * t1012;
-    let t1034 = s4_7 * t1001 + s4_8 * t1006 + s4_9 * t1010 + s4_10 * t1013
-        + s4_11 * t1014 + s4_12 * t1015;
-    let t1035 = s4_7 * t1002 + s4_8 * t1007 + s4_9 * t1011 + s4_10 * t1014
-        + s4_11 * t1016 + s4_12 * t1017;
-    let t1036 = s4_7 * t1003 + s4_8 * t1008 + s4_9 * t1012 + s4_10 * t1015
-        + s4_11 * t1017 + s4_12 * t1018;
-    let t1037 = s5_7 * t998 + s5_8 * t999 + s5_9 * t1000 + s5_10 * t1001 + s5_11 * t1002
-        + s5_12 * t1003;
-    let t1038 = s5_7 * t999 + s5_8 * t1004 + s5_9 * t1005 + s5_10 * t1006 + s5_11 * t1007
-        + s5_12 * t1008;
-    let t1039 = s5_7 * t1000 + s5_8 * t1005 + s5_9 * t1009 + s5_10 * t1010
-        + s5_11 * t1011 + s5_12 * t1012;
-    let t1040 = s5_7 * t1001 + s5_8 * t1006 + s5_9 * t1010 + s5_10 * t1013
-        + s5_11 * t1014 + s5_12 * t1015;
-    let t1041 = s5_7 * t1002 + s5_8 * t1007 + s5_9 * t1011 + s5_10 * t1014
-        + s5_11 * t1016 + s5_12 * t1017;
-    let t1042 = s5_7 * t1003 + s5_8 * t1008 + s5_9 * t1012 + s5_10 * t1015
-        + s5_11 * t1017 + s5_12 * t1018;
-    let t1043 = s6_7 * t998 + s6_8 * t999 + s6_9 * t1000 + s6_10 * t1001 + s6_11 * t1002
-        + s6_12 * t1003;
-    let t1044 = s6_7 * t999 + s6_8 * t1004 + s6_9 * t1005 + s6_10 * t1006 + s6_11 * t1007
-        + s6_12 * t1008;
-    let t1045 = s6_7 * t1000 + s6_8 * t1005 + s6_9 * t1009 + s6_10 * t1010
-        + s6_11 * t1011 + s6_12 * t1012;
-    let t1046 = s6_7 * t1001 + s6_8 * t1006 + s6_9 * t1010 + s6_10 * t1013
-        + s6_11 * t1014 + s6_12 * t1015;
-    let t1047 = s6_7 * t1002 + s6_8 * t1007 + s6_9 * t1011 + s6_10 * t1014
-        + s6_11 * t1016 + s6_12 * t1017;
-    let t1048 = s6_7 * t1003 + s6_8 * t1008 + s6_9 * t1012 + s6_10 * t1015
-        + s6_11 * t1017 + s6_12 * t1018;
-    let t1049 = s7_8 * t999;
-    let t1050 = s7_9 * t1000;
-    let t1051 = s7_10 * t1001;
-    let t1052 = s7_11 * t1002;
-    let t1053 = s7_12 * t1003;
-    let t1054 = s7_7 * t998 + t1049 + t1050 + t1051 + t1052 + t1053;
-    let t1055 = s7_7 * t999 + s7_8 * t1004 + s7_9 * t1005 + s7_10 * t1006 + s7_11 * t1007
-        + s7_12 * t1008;
-    let t1056 = s7_7 * t1000 + s7_8 * t1005 + s7_9 * t1009 + s7_10 * t1010
-        + s7_11 * t1011 + s7_12 * t1012;
-    let t1057 = s7_7 * t1001 + s7_8 * t1006 + s7_9 * t1010 + s7_10 * t1013
-        + s7_11 * t1014 + s7_12 * t1015;
-    let t1058 = s7_7 * t1002 + s7_8 * t1007 + s7_9 * t1011 + s7_10 * t1014
-        + s7_11 * t1016 + s7_12 * t1017;
-    let t1059 = s7_7 * t1003 + s7_8 * t1008 + s7_9 * t1012 + s7_10 * t1015
-        + s7_11 * t1017 + s7_12 * t1018;
-    let t1060 = s7_8 * t998 + s8_8 * t999 + s8_9 * t1000 + s8_10 * t1001 + s8_11 * t1002
-        + s8_12 * t1003;
-    let t1061 = s8_9 * t1005;
-    let t1062 = s8_10 * t1006;
-    let t1063 = s8_11 * t1007;
-    let t1064 = s8_12 * t1008;
-    let t1065 = t1049 + s8_8 * t1004 + t1061 + t1062 + t1063 + t1064;
-    let t1066 = s7_8 * t1000 + s8_8 * t1005 + s8_9 * t1009 + s8_10 * t1010
-        + s8_11 * t1011 + s8_12 * t1012;
-    let t1067 = s7_8 * t1001 + s8_8 * t1006 + s8_9 * t1010 + s8_10 * t1013
-        + s8_11 * t1014 + s8_12 * t1015;
-    let t1068 = s7_8 * t1002 + s8_8 * t1007 + s8_9 * t1011 + s8_10 * t1014
-        + s8_11 * t1016 + s8_12 * t1017;
-    let t1069 = s7_8 * t1003 + s8_8 * t1008 + s8_9 * t1012 + s8_10 * t1015
-        + s8_11 * t1017 + s8_12 * t1018;
-    let t1070 = s7_9 * t998 + s8_9 * t999 + s9_9 * t1000 + s9_10 * t1001 + s9_11 * t1002
-        + s9_12 * t1003;
-    let t1071 = s7_9 * t999 + s8_9 * t1004 + s9_9 * t1005 + s9_10 * t1006 + s9_11 * t1007
-        + s9_12 * t1008;
-    let t1072 = s9_10 * t1010;
-    let t1073 = s9_11 * t1011;
-    let t1074 = s9_12 * t1012;
-    let t1075 = t1050 + t1061 + s9_9 * t1009 + t1072 + t1073 + t1074;
-    let t1076 = s7_9 * t1001 + s8_9 * t1006 + s9_9 * t1010 + s9_10 * t1013
-        + s9_11 * t1014 + s9_12 * t1015;
-    let t1077 = s7_9 * t1002 + s8_9 * t1007 + s9_9 * t1011 + s9_10 * t1014
-        + s9_11 * t1016 + s9_12 * t1017;
-    let t1078 = s7_9 * t1003 + s8_9 * t1008 + s9_9 * t1012 + s9_10 * t1015
-        + s9_11 * t1017 + s9_12 * t1018;
-    let t1079 = s7_10 * t998 + s8_10 * t999 + s9_10 * t1000 + s10_10 * t1001
-        + s10_11 * t1002 + s10_12 * t1003;
-    let t1080 = s7_10 * t999 + s8_10 * t1004 + s9_10 * t1005 + s10_10 * t1006
-        + s10_11 * t1007 + s10_12 * t1008;
-    let t1081 = s7_10 * t1000 + s8_10 * t1005 + s9_10 * t1009 + s10_10 * t1010
-        + s10_11 * t1011 + s10_12 * t1012;
-    let t1082 = s10_11 * t1014;
-    let t1083 = s10_12 * t1015;
-    let t1084 = t1051 + t1062 + t1072 + s10_10 * t1013 + t1082 + t1083;
-    let t1085 = s7_10 * t1002 + s8_10 * t1007 + s9_10 * t1011 + s10_10 * t1014
-        + s10_11 * t1016 + s10_12 * t1017;
-    let t1086 = s7_10 * t1003 + s8_10 * t1008 + s9_10 * t1012 + s10_10 * t1015
-        + s10_11 * t1017 + s10_12 * t1018;
-    let t1087 = s7_11 * t998 + s8_11 * t999 + s9_11 * t1000 + s10_11 * t1001
-        + s11_11 * t1002 + s11_12 * t1003;
-    let t1088 = s7_11 * t999 + s8_11 * t1004 + s9_11 * t1005 + s10_11 * t1006
-        + s11_11 * t1007 + s11_12 * t1008;
-    let t1089 = s7_11 * t1000 + s8_11 * t1005 + s9_11 * t1009 + s10_11 * t1010
-        + s11_11 * t1011 + s11_12 * t1012;
-    let t1090 = s7_11 * t1001 + s8_11 * t1006 + s9_11 * t1010 + s10_11 * t1013
-        + s11_11 * t1014 + s11_12 * t1015;
-    let t1091 = s11_12 * t1017;
-    let t1092 = t1052 + t1063 + t1073 + t1082 + s11_11 * t1016 + t1091;
-    let t1093 = s7_11 * t1003 + s8_11 * t1008 + s9_11 * t1012 + s10_11 * t1015
-        + s11_11 * t1017 + s11_12 * t1018;
-    let t1094 = s7_12 * t998 + s8_12 * t999 + s9_12 * t1000 + s10_12 * t1001
-        + s11_12 * t1002 + s12_12 * t1003;
-    let t1095 = s7_12 * t999 + s8_12 * t1004 + s9_12 * t1005 + s10_12 * t1006
-        + s11_12 * t1007 + s12_12 * t1008;
-    let t1096 = s7_12 * t1000 + s8_12 * t1005 + s9_12 * t1009 + s10_12 * t1010
-        + s11_12 * t1011 + s12_12 * t1012;
-    let t1097 = s7_12 * t1001 + s8_12 * t1006 + s9_12 * t1010 + s10_12 * t1013
-        + s11_12 * t1014 + s12_12 * t1015;
-    let t1098 = s7_12 * t1002 + s8_12 * t1007 + s9_12 * t1011 + s10_12 * t1014
-        + s11_12 * t1016 + s12_12 * t1017;
-    let t1099 = t1053 + t1064 + t1074 + t1083 + t1091 + s12_12 * t1018;
+            * (t282
+                + t5
+                    * (t0 * (-p.d4 * p.m6 * p.r6z * t3 * t7 - p.m6 * p.r6z * t7 * t185)
+                        + t1
+                            * (-p.d4 * p.m6 * p.r6z * t2 * t7
+                                - p.a3 * p.m6 * p.r6z * t3 * t7))
+                + p.d3 * p.m6 * p.r6z * t167) + dq6 * t356;
+    let t358 = dq1 * t342 + dq2 * t347 + dq3 * t351 + dq4 * t354 + dq5 * t356;
+    let t359 = 0.5 * t252 + 0.5 * t253 - 0.5 * t275 - 0.5 * t276 - 0.5 * t279
+        - 0.5 * t281;
+    let t360 = 0.5 * t255 + 0.5 * t257 - 0.5 * t297 + 0.5 * t298 - 0.5 * t299;
+    let t361 = 0.5 * t262 + 0.5 * t265 - 0.5 * t307 - 0.5 * t308 - 0.5 * t309;
+    let t362 = 0.5 * t269 + 0.5 * t272 - 0.5 * t320;
+    let t363 = dq1 * (-0.5 * t204 - 0.5 * t205) + dq3 * t359 + dq4 * t360 + dq5 * t361
+        + dq6 * t362;
+    let t364 = t213 + 0.5 * t216 + 0.5 * t217 + t218;
+    let t365 = dq4 * t364;
+    let t366 = 0.5 * t230 - t227 + 0.5 * t325 - t326;
+    let t367 = t240 - t239 + 0.5 * t248;
+    let t368 = dq6 * t367;
+    let t369 = 0.5 * dq3 * p.a2 * t324 + t365 + dq5 * t366 + t368;
+    let t370 = dq2 * p.a2 * t324;
+    let t371 = 0.5 * t230 - t227 - 0.5 * t233 - t326 + 0.5 * t327 + 0.5 * t329;
+    let t372 = t365 + t368 + dq1 * t359 + 0.5 * t370 + dq3 * p.a2 * (t122 - t209)
+        + dq5 * t371;
+    let t373 = 0.5 * t102 - 0.5 * t264 + 0.5 * t328 - 0.5 * t330;
+    let t374 = 0.5 * t271 + 0.5 * t332;
+    let t375 = dq6 * t374;
+    let t376 = dq1 * t360 + dq2 * t364 + dq3 * t364 + dq4 * t7 * (t4 * t199 - t118)
+        + dq5 * t373 + t375;
+    let t377 = 0.5 * t267 - 0.5 * t266 + 0.5 * t331 + 0.5 * t333;
+    let t378 = dq6 * t377;
+    let t379 = dq1 * t361 + dq2 * t366 + dq3 * t371 + dq4 * t373
+        + dq5 * (p.m6 * p.r6z * t6 * t202 - t259 - p.m6 * p.r6z * t4 * t7 * t41) + t378;
+    let t380 = dq2 * t367;
+    let t381 = dq3 * t367;
+    let t382 = dq4 * t374;
+    let t383 = dq5 * t377;
+    let t384 = dq1 * t362 + t380 + t381 + t382 + t383;
+    let t385 = 0.5 * t275 - 0.5 * t252 - 0.5 * t253 + 0.5 * t276 + 0.5 * t279
+        + 0.5 * t281;
+    let t386 = 0.5 * t283 + 0.5 * t284 + 0.5 * t285 + 0.5 * t288 - 0.5 * t300
+        + 0.5 * t301 - 0.5 * t302;
+    let t387 = 0.5 * t289 + 0.5 * t291 - 0.5 * t310 - 0.5 * t311;
+    let t388 = 0.5 * t294 - 0.5 * t295 + 0.5 * t296 - 0.5 * t321;
+    let t389 = dq1 * (t210 - 0.5 * t206 - 0.5 * t207 - 0.5 * t208) + dq2 * t385
+        + dq4 * t386 + dq5 * t387 + dq6 * t388;
+    let t390 = t213 + 0.5 * t216 + 0.5 * t217;
+    let t391 = dq4 * t390;
+    let t392 = 0.5 * t230 - t227 + 0.5 * t233 - t326 + 0.5 * t327 - 0.5 * t329;
+    let t393 = t368 - 0.5 * t370 + dq1 * t385 + t391 + dq5 * t392;
+    let t394 = 0.5 * t230 - t227 - t326;
+    let t395 = t368 + t391 + dq5 * t394;
+    let t396 = 0.5 * t102 + 0.5 * t263 - 0.5 * t264 - 0.5 * t334;
+    let t397 = t375 + dq1 * t386 + dq2 * t390 + dq3 * t390 + dq4 * t7 * t256
+        + dq5 * t396;
+    let t398 = t378 + dq1 * t387 + dq2 * t392 + dq3 * t394 + dq4 * t396
+        + dq5 * (-t258 - t259 - p.d4 * p.m6 * p.r6z * t4 * t7);
+    let t399 = t380 + t381 + t382 + t383 + dq1 * t388;
+    let t400 = 0.5 * t297 - 0.5 * t255 - 0.5 * t257 - 0.5 * t298 + 0.5 * t299;
+    let t401 = 0.5 * t300 - 0.5 * t283 - 0.5 * t284 - 0.5 * t285 - 0.5 * t288
+        - 0.5 * t301 + 0.5 * t302;
+    let t402 = 0.5 * t303 + 0.5 * t304 - 0.5 * t312 - 0.5 * t315 - 0.5 * t316;
+    let t403 = 0.5 * t305 - 0.5 * t322;
+    let t404 = dq1 * (-t218 - 0.5 * t220 - 0.5 * t221 - t222) + dq2 * t400 + dq3 * t401
+        + dq5 * t402 + dq6 * t403;
+    let t405 = -t213 - 0.5 * t216 - 0.5 * t217;
+    let t406 = dq3 * t405;
+    let t407 = 0.5 * t328 - 0.5 * t102 - 0.5 * t264 + 0.5 * t330;
+    let t408 = 0.5 * t271 - 0.5 * t332;
+    let t409 = dq6 * t408;
+    let t410 = dq1 * t400 + dq2 * (-t213 - 0.5 * t216 - 0.5 * t217 - t218) + t406
+        + dq5 * t407 + t409;
+    let t411 = 0.5 * t263 - 0.5 * t102 - 0.5 * t264 + 0.5 * t334;
+    let t412 = t406 + t409 + dq1 * t401 + dq2 * t405 + dq5 * t411;
+    let t413 = dq5 * t6 * t7 * t53 + 0.5 * dq6 * t7 * t7 * t241;
+    let t414 = dq4 * t6 * t7 * t53;
+    let t415 = 0.5 * t336 - 0.5 * t335 - 0.5 * t337;
+    let t416 = dq1 * t402 + dq2 * t407 + dq3 * t411 + t414 + dq5 * t6 * t8 * t9 * t63
+        + dq6 * t415;
+    let t417 = dq4 * t7 * t7 * t241;
+    let t418 = dq1 * t403 + dq2 * t408 + dq3 * t408 + 0.5 * t417 + dq5 * t415;
+    let t419 = 0.5 * t307 - 0.5 * t262 - 0.5 * t265 + 0.5 * t308 + 0.5 * t309;
+    let t420 = 0.5 * t310 - 0.5 * t289 - 0.5 * t291 + 0.5 * t311;
+    let t421 = 0.5 * t312 - 0.5 * t303 - 0.5 * t304 + 0.5 * t315 + 0.5 * t316;
+    let t422 = 0.5 * t317 - 0.5 * t318 + 0.5 * t319 - 0.5 * t323;
+    let t423 = dq1 * (t233 - 0.5 * t223 - 0.5 * t236 - 0.5 * t237 - 0.5 * t238)
+        + dq2 * t419 + dq3 * t420 + dq4 * t421 + dq6 * t422;
+    let t424 = t227 - 0.5 * t230 - 0.5 * t233 + t326 - 0.5 * t327 + 0.5 * t329;
+    let t425 = 0.5 * t102 + 0.5 * t264 - 0.5 * t328 - 0.5 * t330;
+    let t426 = 0.5 * t267 - 0.5 * t266 + 0.5 * t331 - 0.5 * t333;
+    let t427 = dq6 * t426;
+    let t428 = dq1 * t419 + dq2 * (t227 - 0.5 * t230 - 0.5 * t325 + t326) + dq3 * t424
+        + dq4 * t425 + t427;
+    let t429 = 0.5 * t102 - 0.5 * t263 + 0.5 * t264 - 0.5 * t334;
+    let t430 = t427 + dq1 * t420 + dq2 * t424 + dq3 * (t227 - 0.5 * t230 + t326)
+        + dq4 * t429;
+    let t431 = 0.5 * t336 - 0.5 * t335 + 0.5 * t337;
+    let t432 = dq1 * t421 - t414 + dq2 * t425 + dq3 * t429 + dq6 * t431;
+    let t433 = t240 - t239;
+    let t434 = dq1 * t422 + dq2 * t426 + dq3 * t426 + dq4 * t431 + dq5 * t433;
+    let t435 = 0.5 * t320 - 0.5 * t269 - 0.5 * t272;
+    let t436 = 0.5 * t295 - 0.5 * t294 - 0.5 * t296 + 0.5 * t321;
+    let t437 = 0.5 * t322 - 0.5 * t305;
+    let t438 = 0.5 * t318 - 0.5 * t317 - 0.5 * t319 + 0.5 * t323;
+    let t439 = dq1 * (-0.5 * t242 - 0.5 * t250 - 0.5 * t251) + dq2 * t435 + dq3 * t436
+        + dq4 * t437 + dq5 * t438;
+    let t440 = t239 - t240 - 0.5 * t248;
+    let t441 = dq2 * t440;
+    let t442 = dq3 * t440;
+    let t443 = 0.5 * t332 - 0.5 * t271;
+    let t444 = dq4 * t443;
+    let t445 = 0.5 * t266 - 0.5 * t267 - 0.5 * t331 + 0.5 * t333;
+    let t446 = dq5 * t445;
+    let t447 = dq1 * t435 + t441 + t442 + t444 + t446;
+    let t448 = t441 + t442 + t444 + t446 + dq1 * t436;
+    let t449 = 0.5 * t335 - 0.5 * t336 - 0.5 * t337;
+    let t450 = dq1 * t437 - 0.5 * t417 + dq2 * t443 + dq3 * t443 + dq5 * t449;
+    let t451 = dq1 * t438 + dq2 * t445 + dq3 * t445 + dq4 * t449 + dq5 * (t239 - t240);
+    let t452 = p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz + t1 * t125
+        + t3 * t128 + p.a2 * (2.0 * t113 + 2.0 * t130 + t131) + t7 * t133
+        + p.m3
+            * (t81 + p.a3 * (p.a3 + 2.0 * p.r3x) + p.d3 * (p.d3 - 2.0 * p.r3y)
+                + p.r3y * p.r3y) + p.a3 * p.a3 * t76 + p.d3 * p.d3 * t76
+        + p.m2 * (t114 + p.r2z * p.r2z);
+    let t453 = 1.0 / t452;
+    let t454 = (t1 * t144 + t0 * t151) * t453;
+    let t455 = (t5 * t160 + p.d3 * (t0 * t162 + t1 * t163) + t8 * t9 * t168
+        + p.m3 * p.r3y * (t0 * t171 + t1 * t172)) * t453;
+    let t456 = (t7 * t179 + t0 * t2 * t180 + t1 * t3 * t181) * t453;
+    let t457 = (t5 * t188 + t8 * t9 * t193 + p.d3 * p.m6 * p.r6z * t195) * t453;
+    let t458 = p.i6zz * t34 * t453;
+    let t459 = p.i2zz + p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182
+        + p.a2 * (2.0 * t113 + 2.0 * t130 + t131 + 2.0 * t196) + t197
+        + p.m2 * (t35 + t114) + t198 - t452 * t454 * t454;
+    let t460 = 1.0 / t459;
+    let t461 = t460
+        * (p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182 + t197 + t198
+            + p.a2 * (t130 + t196) - t452 * t454 * t455);
+    let t462 = t460 * (t7 * t200 - t452 * t454 * t456);
+    let t463 = t460 * (t135 + t4 * t201 + p.m6 * p.r6z * t7 * t202 - t452 * t454 * t457);
+    let t464 = t460 * (t45 - t452 * t454 * t458);
+    let t465 = p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182 + t197
+        + t198 - t452 * t455 * t455 - t459 * t461 * t461;
+    let t466 = 1.0 / t465;
+    let t467 = t466 * (t149 - t452 * t455 * t456 - t459 * t461 * t462);
+    let t468 = t466 * (t135 - t48 + t4 * t183 - t452 * t455 * t457 - t459 * t461 * t463);
+    let t469 = t466 * (t45 - t452 * t455 * t458 - t459 * t461 * t464);
+    let t470 = p.i4yy + p.i5zz + p.i6zz + t55 - t452 * t456 * t456 - t459 * t462 * t462
+        - t465 * t467 * t467;
+    let t471 = 1.0 / t470;
+    let t472 = t471
+        * (t203 - t452 * t456 * t457 - t459 * t462 * t463 - t465 * t467 * t468);
+    let t473 = t471
+        * (p.i6zz * t6 - t452 * t456 * t458 - t459 * t462 * t464 - t465 * t467 * t469);
+    let t474 = p.i5yy + t46 + t49 + t182 - t452 * t457 * t457 - t459 * t463 * t463
+        - t465 * t468 * t468 - t470 * t472 * t472;
+    let t475 = 1.0 / t474;
+    let t476 = t475
+        * (-t452 * t457 * t458 - t459 * t463 * t464 - t465 * t468 * t469
+            - t470 * t472 * t473);
+    let t477 = 1.0
+        / (p.i6zz - t452 * t458 * t458 - t459 * t464 * t464 - t465 * t469 * t469
+            - t470 * t473 * t473 - t474 * t476 * t476);
+    let t478 = 1.0 / p.r_weight[0];
+    let t479 = 1.0 / p.r_weight[1];
+    let t480 = 1.0 / p.r_weight[2];
+    let t481 = 1.0 / p.r_weight[3];
+    let t482 = 1.0 / p.r_weight[4];
+    let t483 = 1.0 / p.r_weight[5];
+    let t484 = s1_8 - s1_7 * t454;
+    let t485 = s1_9 - s1_7 * t455 - t461 * t484;
+    let t486 = s1_10 - s1_7 * t456 - t462 * t484 - t467 * t485;
+    let t487 = s1_11 - s1_7 * t457 - t463 * t484 - t468 * t485 - t472 * t486;
+    let t488 = t477
+        * (s1_12 - s1_7 * t458 - t464 * t484 - t469 * t485 - t473 * t486 - t476 * t487);
+    let t489 = t475 * t487 - t476 * t488;
+    let t490 = t471 * t486 - t472 * t489 - t473 * t488;
+    let t491 = t466 * t485 - t467 * t490 - t468 * t489 - t469 * t488;
+    let t492 = t460 * t484 - t461 * t491 - t462 * t490 - t463 * t489 - t464 * t488;
+    let t493 = s1_7 * t453 - t454 * t492 - t455 * t491 - t456 * t490 - t457 * t489
+        - t458 * t488;
+    let t494 = s2_8 - s2_7 * t454;
+    let t495 = s2_9 - s2_7 * t455 - t461 * t494;
+    let t496 = s2_10 - s2_7 * t456 - t462 * t494 - t467 * t495;
+    let t497 = s2_11 - s2_7 * t457 - t463 * t494 - t468 * t495 - t472 * t496;
+    let t498 = t477
+        * (s2_12 - s2_7 * t458 - t464 * t494 - t469 * t495 - t473 * t496 - t476 * t497);
+    let t499 = t475 * t497 - t476 * t498;
+    let t500 = t471 * t496 - t472 * t499 - t473 * t498;
+    let t501 = t466 * t495 - t467 * t500 - t468 * t499 - t469 * t498;
+    let t502 = t460 * t494 - t461 * t501 - t462 * t500 - t463 * t499 - t464 * t498;
+    let t503 = s2_7 * t453 - t454 * t502 - t455 * t501 - t456 * t500 - t457 * t499
+        - t458 * t498;
+    let t504 = s3_8 - s3_7 * t454;
+    let t505 = s3_9 - s3_7 * t455 - t461 * t504;
+    let t506 = s3_10 - s3_7 * t456 - t462 * t504 - t467 * t505;
+    let t507 = s3_11 - s3_7 * t457 - t463 * t504 - t468 * t505 - t472 * t506;
+    let t508 = t477
+        * (s3_12 - s3_7 * t458 - t464 * t504 - t469 * t505 - t473 * t506 - t476 * t507);
+    let t509 = t475 * t507 - t476 * t508;
+    let t510 = t471 * t506 - t472 * t509 - t473 * t508;
+    let t511 = t466 * t505 - t467 * t510 - t468 * t509 - t469 * t508;
+    let t512 = t460 * t504 - t461 * t511 - t462 * t510 - t463 * t509 - t464 * t508;
+    let t513 = s3_7 * t453 - t454 * t512 - t455 * t511 - t456 * t510 - t457 * t509
+        - t458 * t508;
+    let t514 = s4_8 - s4_7 * t454;
+    let t515 = s4_9 - s4_7 * t455 - t461 * t514;
+    let t516 = s4_10 - s4_7 * t456 - t462 * t514 - t467 * t515;
+    let t517 = s4_11 - s4_7 * t457 - t463 * t514 - t468 * t515 - t472 * t516;
+    let t518 = t477
+        * (s4_12 - s4_7 * t458 - t464 * t514 - t469 * t515 - t473 * t516 - t476 * t517);
+    let t519 = t475 * t517 - t476 * t518;
+    let t520 = t471 * t516 - t472 * t519 - t473 * t518;
+    let t521 = t466 * t515 - t467 * t520 - t468 * t519 - t469 * t518;
+    let t522 = t460 * t514 - t461 * t521 - t462 * t520 - t463 * t519 - t464 * t518;
+    let t523 = s4_7 * t453 - t454 * t522 - t455 * t521 - t456 * t520 - t457 * t519
+        - t458 * t518;
+    let t524 = s5_8 - s5_7 * t454;
+    let t525 = s5_9 - s5_7 * t455 - t461 * t524;
+    let t526 = s5_10 - s5_7 * t456 - t462 * t524 - t467 * t525;
+    let t527 = s5_11 - s5_7 * t457 - t463 * t524 - t468 * t525 - t472 * t526;
+    let t528 = t477
+        * (s5_12 - s5_7 * t458 - t464 * t524 - t469 * t525 - t473 * t526 - t476 * t527);
+    let t529 = t475 * t527 - t476 * t528;
+    let t530 = t471 * t526 - t472 * t529 - t473 * t528;
+    let t531 = t466 * t525 - t467 * t530 - t468 * t529 - t469 * t528;
+    let t532 = t460 * t524 - t461 * t531 - t462 * t530 - t463 * t529 - t464 * t528;
+    let t533 = s5_7 * t453 - t454 * t532 - t455 * t531 - t456 * t530 - t457 * t529
+        - t458 * t528;
+    let t534 = s6_8 - s6_7 * t454;
+    let t535 = s6_9 - s6_7 * t455 - t461 * t534;
+    let t536 = s6_10 - s6_7 * t456 - t462 * t534 - t467 * t535;
+    let t537 = s6_11 - s6_7 * t457 - t463 * t534 - t468 * t535 - t472 * t536;
+    let t538 = t477
+        * (s6_12 - s6_7 * t458 - t464 * t534 - t469 * t535 - t473 * t536 - t476 * t537);
+    let t539 = t475 * t537 - t476 * t538;
+    let t540 = t471 * t536 - t472 * t539 - t473 * t538;
+    let t541 = t466 * t535 - t467 * t540 - t468 * t539 - t469 * t538;
+    let t542 = t460 * t534 - t461 * t541 - t462 * t540 - t463 * t539 - t464 * t538;
+    let t543 = s6_7 * t453 - t454 * t542 - t455 * t541 - t456 * t540 - t457 * t539
+        - t458 * t538;
+    let t544 = s7_8 - s7_7 * t454;
+    let t545 = s7_9 - s7_7 * t455 - t461 * t544;
+    let t546 = s7_10 - s7_7 * t456 - t462 * t544 - t467 * t545;
+    let t547 = s7_11 - s7_7 * t457 - t463 * t544 - t468 * t545 - t472 * t546;
+    let t548 = t477
+        * (s7_12 - s7_7 * t458 - t464 * t544 - t469 * t545 - t473 * t546 - t476 * t547);
+    let t549 = t475 * t547 - t476 * t548;
+    let t550 = t471 * t546 - t472 * t549 - t473 * t548;
+    let t551 = t466 * t545 - t467 * t550 - t468 * t549 - t469 * t548;
+    let t552 = t460 * t544 - t461 * t551 - t462 * t550 - t463 * t549 - t464 * t548;
+    let t553 = s7_7 * t453 - t454 * t552 - t455 * t551 - t456 * t550 - t457 * t549
+        - t458 * t548;
+    let t554 = s8_8 - s7_8 * t454;
+    let t555 = s8_9 - s7_8 * t455 - t461 * t554;
+    let t556 = s8_10 - s7_8 * t456 - t462 * t554 - t467 * t555;
+    let t557 = s8_11 - s7_8 * t457 - t463 * t554 - t468 * t555 - t472 * t556;
+    let t558 = t477
+        * (s8_12 - s7_8 * t458 - t464 * t554 - t469 * t555 - t473 * t556 - t476 * t557);
+    let t559 = t475 * t557 - t476 * t558;
+    let t560 = t471 * t556 - t472 * t559 - t473 * t558;
+    let t561 = t466 * t555 - t467 * t560 - t468 * t559 - t469 * t558;
+    let t562 = t460 * t554 - t461 * t561 - t462 * t560 - t463 * t559 - t464 * t558;
+    let t563 = s7_8 * t453 - t454 * t562 - t455 * t561 - t456 * t560 - t457 * t559
+        - t458 * t558;
+    let t564 = s8_9 - s7_9 * t454;
+    let t565 = s9_9 - s7_9 * t455 - t461 * t564;
+    let t566 = s9_10 - s7_9 * t456 - t462 * t564 - t467 * t565;
+    let t567 = s9_11 - s7_9 * t457 - t463 * t564 - t468 * t565 - t472 * t566;
+    let t568 = t477
+        * (s9_12 - s7_9 * t458 - t464 * t564 - t469 * t565 - t473 * t566 - t476 * t567);
+    let t569 = t475 * t567 - t476 * t568;
+    let t570 = t471 * t566 - t472 * t569 - t473 * t568;
+    let t571 = t466 * t565 - t467 * t570 - t468 * t569 - t469 * t568;
+    let t572 = t460 * t564 - t461 * t571 - t462 * t570 - t463 * t569 - t464 * t568;
+    let t573 = s7_9 * t453 - t454 * t572 - t455 * t571 - t456 * t570 - t457 * t569
+        - t458 * t568;
+    let t574 = s8_10 - s7_10 * t454;
+    let t575 = s9_10 - s7_10 * t455 - t461 * t574;
+    let t576 = s10_10 - s7_10 * t456 - t462 * t574 - t467 * t575;
+    let t577 = s10_11 - s7_10 * t457 - t463 * t574 - t468 * t575 - t472 * t576;
+    let t578 = t477
+        * (s10_12 - s7_10 * t458 - t464 * t574 - t469 * t575 - t473 * t576
+            - t476 * t577);
+    let t579 = t475 * t577 - t476 * t578;
+    let t580 = t471 * t576 - t472 * t579 - t473 * t578;
+    let t581 = t466 * t575 - t467 * t580 - t468 * t579 - t469 * t578;
+    let t582 = t460 * t574 - t461 * t581 - t462 * t580 - t463 * t579 - t464 * t578;
+    let t583 = s7_10 * t453 - t454 * t582 - t455 * t581 - t456 * t580 - t457 * t579
+        - t458 * t578;
+    let t584 = s8_11 - s7_11 * t454;
+    let t585 = s9_11 - s7_11 * t455 - t461 * t584;
+    let t586 = s10_11 - s7_11 * t456 - t462 * t584 - t467 * t585;
+    let t587 = s11_11 - s7_11 * t457 - t463 * t584 - t468 * t585 - t472 * t586;
+    let t588 = t477
+        * (s11_12 - s7_11 * t458 - t464 * t584 - t469 * t585 - t473 * t586
+            - t476 * t587);
+    let t589 = t475 * t587 - t476 * t588;
+    let t590 = t471 * t586 - t472 * t589 - t473 * t588;
+    let t591 = t466 * t585 - t467 * t590 - t468 * t589 - t469 * t588;
+    let t592 = t460 * t584 - t461 * t591 - t462 * t590 - t463 * t589 - t464 * t588;
+    let t593 = s7_11 * t453 - t454 * t592 - t455 * t591 - t456 * t590 - t457 * t589
+        - t458 * t588;
+    let t594 = s8_12 - s7_12 * t454;
+    let t595 = s9_12 - s7_12 * t455 - t461 * t594;
+    let t596 = s10_12 - s7_12 * t456 - t462 * t594 - t467 * t595;
+    let t597 = s11_12 - s7_12 * t457 - t463 * t594 - t468 * t595 - t472 * t596;
+    let t598 = t477
+        * (s12_12 - s7_12 * t458 - t464 * t594 - t469 * t595 - t473 * t596
+            - t476 * t597);
+    let t599 = t475 * t597 - t476 * t598;
+    let t600 = t471 * t596 - t472 * t599 - t473 * t598;
+    let t601 = t466 * t595 - t467 * t600 - t468 * t599 - t469 * t598;
+    let t602 = t460 * t594 - t461 * t601 - t462 * t600 - t463 * t599 - t464 * t598;
+    let t603 = s7_12 * t453 - t454 * t602 - t455 * t601 - t456 * t600 - t457 * t599
+        - t458 * t598;
     [
-        s1_7
-            * (s1_7 * t998 + s1_8 * t999 + s1_9 * t1000 + s1_10 * t1001 + s1_11 * t1002
-                + s1_12 * t1003) - p.q_weight[0]
-            + s1_8
-                * (s1_7 * t999 + s1_8 * t1004 + s1_9 * t1005 + s1_10 * t1006
-                    + s1_11 * t1007 + s1_12 * t1008)
-            + s1_9
-                * (s1_7 * t1000 + s1_8 * t1005 + s1_9 * t1009 + s1_10 * t1010
-                    + s1_11 * t1011 + s1_12 * t1012)
-            + s1_10
-                * (s1_7 * t1001 + s1_8 * t1006 + s1_9 * t1010 + s1_10 * t1013
-                    + s1_11 * t1014 + s1_12 * t1015)
-            + s1_11
-                * (s1_7 * t1002 + s1_8 * t1007 + s1_9 * t1011 + s1_10 * t1014
-                    + s1_11 * t1016 + s1_12 * t1017)
-            + s1_12
-                * (s1_7 * t1003 + s1_8 * t1008 + s1_9 * t1012 + s1_10 * t1015
-                    + s1_11 * t1017 + s1_12 * t1018),
-        s1_7 * t1019 + s1_8 * t1020 + s1_9 * t1021 + s1_10 * t1022 + s1_11 * t1023
-            + s1_12 * t1024,
-        s1_7 * t1025 + s1_8 * t1026 + s1_9 * t1027 + s1_10 * t1028 + s1_11 * t1029
-            + s1_12 * t1030,
-        s1_7 * t1031 + s1_8 * t1032 + s1_9 * t1033 + s1_10 * t1034 + s1_11 * t1035
-            + s1_12 * t1036,
-        s1_7 * t1037 + s1_8 * t1038 + s1_9 * t1039 + s1_10 * t1040 + s1_11 * t1041
-            + s1_12 * t1042,
-        s1_7 * t1043 + s1_8 * t1044 + s1_9 * t1045 + s1_10 * t1046 + s1_11 * t1047
-            + s1_12 * t1048,
-        s1_7 * t1054 - s1_1 - s1_7 * t962 - s1_8 * t968 - s1_9 * t974 - s1_10 * t980
-            - s1_11 * t986 - s1_12 * t992 + s1_8 * t1055 + s1_9 * t1056 + s1_10 * t1057
-            + s1_11 * t1058 + s1_12 * t1059,
-        s1_7 * t1060 - s1_2 - s1_7 * t963 - s1_8 * t969 - s1_9 * t975 - s1_10 * t981
-            - s1_11 * t987 - s1_12 * t993 + s1_8 * t1065 + s1_9 * t1066 + s1_10 * t1067
-            + s1_11 * t1068 + s1_12 * t1069,
-        s1_7 * t1070 - s1_3 - s1_7 * t964 - s1_8 * t970 - s1_9 * t976 - s1_10 * t982
-            - s1_11 * t988 - s1_12 * t994 + s1_8 * t1071 + s1_9 * t1075 + s1_10 * t1076
-            + s1_11 * t1077 + s1_12 * t1078,
-        s1_7 * t1079 - s1_4 - s1_7 * t965 - s1_8 * t971 - s1_9 * t977 - s1_10 * t983
-            - s1_11 * t989 - s1_12 * t995 + s1_8 * t1080 + s1_9 * t1081 + s1_10 * t1084
-            + s1_11 * t1085 + s1_12 * t1086,
-        s1_7 * t1087 - s1_5 - s1_7 * t966 - s1_8 * t972 - s1_9 * t978 - s1_10 * t984
-            - s1_11 * t990 - s1_12 * t996 + s1_8 * t1088 + s1_9 * t1089 + s1_10 * t1090
-            + s1_11 * t1092 + s1_12 * t1093,
-        s1_7 * t1094 - s1_6 - s1_7 * t967 - s1_8 * t973 - s1_9 * t979 - s1_10 * t985
-            - s1_11 * t991 - s1_12 * t997 + s1_8 * t1095 + s1_9 * t1096 + s1_10 * t1097
-            + s1_11 * t1098 + s1_12 * t1099,
-        s2_7 * t1019 - p.q_weight[1] + s2_8 * t1020 + s2_9 * t1021 + s2_10 * t1022
-            + s2_11 * t1023 + s2_12 * t1024,
-        s2_7 * t1025 + s2_8 * t1026 + s2_9 * t1027 + s2_10 * t1028 + s2_11 * t1029
-            + s2_12 * t1030,
-        s2_7 * t1031 + s2_8 * t1032 + s2_9 * t1033 + s2_10 * t1034 + s2_11 * t1035
-            + s2_12 * t1036,
-        s2_7 * t1037 + s2_8 * t1038 + s2_9 * t1039 + s2_10 * t1040 + s2_11 * t1041
-            + s2_12 * t1042,
-        s2_7 * t1043 + s2_8 * t1044 + s2_9 * t1045 + s2_10 * t1046 + s2_11 * t1047
-            + s2_12 * t1048,
-        s2_7 * t1054 - s1_2 - s2_7 * t962 - s2_8 * t968 - s2_9 * t974 - s2_10 * t980
-            - s2_11 * t986 - s2_12 * t992 + s2_8 * t1055 + s2_9 * t1056 + s2_10 * t1057
-            + s2_11 * t1058 + s2_12 * t1059,
-        s2_7 * t1060 - s2_2 - s2_7 * t963 - s2_8 * t969 - s2_9 * t975 - s2_10 * t981
-            - s2_11 * t987 - s2_12 * t993 + s2_8 * t1065 + s2_9 * t1066 + s2_10 * t1067
-            + s2_11 * t1068 + s2_12 * t1069,
-        s2_7 * t1070 - s2_3 - s2_7 * t964 - s2_8 * t970 - s2_9 * t976 - s2_10 * t982
-            - s2_11 * t988 - s2_12 * t994 + s2_8 * t1071 + s2_9 * t1075 + s2_10 * t1076
-            + s2_11 * t1077 + s2_12 * t1078,
-        s2_7 * t1079 - s2_4 - s2_7 * t965 - s2_8 * t971 - s2_9 * t977 - s2_10 * t983
-            - s2_11 * t989 - s2_12 * t995 + s2_8 * t1080 + s2_9 * t1081 + s2_10 * t1084
-            + s2_11 * t1085 + s2_12 * t1086,
-        s2_7 * t1087 - s2_5 - s2_7 * t966 - s2_8 * t972 - s2_9 * t978 - s2_10 * t984
-            - s2_11 * t990 - s2_12 * t996 + s2_8 * t1088 + s2_9 * t1089 + s2_10 * t1090
-            + s2_11 * t1092 + s2_12 * t1093,
-        s2_7 * t1094 - s2_6 - s2_7 * t967 - s2_8 * t973 - s2_9 * t979 - s2_10 * t985
-            - s2_11 * t991 - s2_12 * t997 + s2_8 * t1095 + s2_9 * t1096 + s2_10 * t1097
-            + s2_11 * t1098 + s2_12 * t1099,
-        s3_7 * t1025 - p.q_weight[2] + s3_8 * t1026 + s3_9 * t1027 + s3_10 * t1028
-            + s3_11 * t1029 + s3_12 * t1030,
-        s3_7 * t1031 + s3_8 * t1032 + s3_9 * t1033 + s3_10 * t1034 + s3_11 * t1035
-            + s3_12 * t1036,
-        s3_7 * t1037 + s3_8 * t1038 + s3_9 * t1039 + s3_10 * t1040 + s3_11 * t1041
-            + s3_12 * t1042,
-        s3_7 * t1043 + s3_8 * t1044 + s3_9 * t1045 + s3_10 * t1046 + s3_11 * t1047
-            + s3_12 * t1048,
-        s3_7 * t1054 - s1_3 - s3_7 * t962 - s3_8 * t968 - s3_9 * t974 - s3_10 * t980
-            - s3_11 * t986 - s3_12 * t992 + s3_8 * t1055 + s3_9 * t1056 + s3_10 * t1057
-            + s3_11 * t1058 + s3_12 * t1059,
-        s3_7 * t1060 - s2_3 - s3_7 * t963 - s3_8 * t969 - s3_9 * t975 - s3_10 * t981
-            - s3_11 * t987 - s3_12 * t993 + s3_8 * t1065 + s3_9 * t1066 + s3_10 * t1067
-            + s3_11 * t1068 + s3_12 * t1069,
-        s3_7 * t1070 - s3_3 - s3_7 * t964 - s3_8 * t970 - s3_9 * t976 - s3_10 * t982
-            - s3_11 * t988 - s3_12 * t994 + s3_8 * t1071 + s3_9 * t1075 + s3_10 * t1076
-            + s3_11 * t1077 + s3_12 * t1078,
-        s3_7 * t1079 - s3_4 - s3_7 * t965 - s3_8 * t971 - s3_9 * t977 - s3_10 * t983
-            - s3_11 * t989 - s3_12 * t995 + s3_8 * t1080 + s3_9 * t1081 + s3_10 * t1084
-            + s3_11 * t1085 + s3_12 * t1086,
-        s3_7 * t1087 - s3_5 - s3_7 * t966 - s3_8 * t972 - s3_9 * t978 - s3_10 * t984
-            - s3_11 * t990 - s3_12 * t996 + s3_8 * t1088 + s3_9 * t1089 + s3_10 * t1090
-            + s3_11 * t1092 + s3_12 * t1093,
-        s3_7 * t1094 - s3_6 - s3_7 * t967 - s3_8 * t973 - s3_9 * t979 - s3_10 * t985
-            - s3_11 * t991 - s3_12 * t997 + s3_8 * t1095 + s3_9 * t1096 + s3_10 * t1097
-            + s3_11 * t1098 + s3_12 * t1099,
-        s4_7 * t1031 - p.q_weight[3] + s4_8 * t1032 + s4_9 * t1033 + s4_10 * t1034
-            + s4_11 * t1035 + s4_12 * t1036,
-        s4_7 * t1037 + s4_8 * t1038 + s4_9 * t1039 + s4_10 * t1040 + s4_11 * t1041
-            + s4_12 * t1042,
-        s4_7 * t1043 + s4_8 * t1044 + s4_9 * t1045 + s4_10 * t1046 + s4_11 * t1047
-            + s4_12 * t1048,
-        s4_7 * t1054 - s1_4 - s4_7 * t962 - s4_8 * t968 - s4_9 * t974 - s4_10 * t980
-            - s4_11 * t986 - s4_12 * t992 + s4_8 * t1055 + s4_9 * t1056 + s4_10 * t1057
-            + s4_11 * t1058 + s4_12 * t1059,
-        s4_7 * t1060 - s2_4 - s4_7 * t963 - s4_8 * t969 - s4_9 * t975 - s4_10 * t981
-            - s4_11 * t987 - s4_12 * t993 + s4_8 * t1065 + s4_9 * t1066 + s4_10 * t1067
-            + s4_11 * t1068 + s4_12 * t1069,
-        s4_7 * t1070 - s3_4 - s4_7 * t964 - s4_8 * t970 - s4_9 * t976 - s4_10 * t982
-            - s4_11 * t988 - s4_12 * t994 + s4_8 * t1071 + s4_9 * t1075 + s4_10 * t1076
-            + s4_11 * t1077 + s4_12 * t1078,
-        s4_7 * t1079 - s4_4 - s4_7 * t965 - s4_8 * t971 - s4_9 * t977 - s4_10 * t983
-            - s4_11 * t989 - s4_12 * t995 + s4_8 * t1080 + s4_9 * t1081 + s4_10 * t1084
-            + s4_11 * t1085 + s4_12 * t1086,
-        s4_7 * t1087 - s4_5 - s4_7 * t966 - s4_8 * t972 - s4_9 * t978 - s4_10 * t984
-            - s4_11 * t990 - s4_12 * t996 + s4_8 * t1088 + s4_9 * t1089 + s4_10 * t1090
-            + s4_11 * t1092 + s4_12 * t1093,
-        s4_7 * t1094 - s4_6 - s4_7 * t967 - s4_8 * t973 - s4_9 * t979 - s4_10 * t985
-            - s4_11 * t991 - s4_12 * t997 + s4_8 * t1095 + s4_9 * t1096 + s4_10 * t1097
-            + s4_11 * t1098 + s4_12 * t1099,
-        s5_7 * t1037 - p.q_weight[4] + s5_8 * t1038 + s5_9 * t1039 + s5_10 * t1040
-            + s5_11 * t1041 + s5_12 * t1042,
-        s5_7 * t1043 + s5_8 * t1044 + s5_9 * t1045 + s5_10 * t1046 + s5_11 * t1047
-            + s5_12 * t1048,
-        s5_7 * t1054 - s1_5 - s5_7 * t962 - s5_8 * t968 - s5_9 * t974 - s5_10 * t980
-            - s5_11 * t986 - s5_12 * t992 + s5_8 * t1055 + s5_9 * t1056 + s5_10 * t1057
-            + s5_11 * t1058 + s5_12 * t1059,
-        s5_7 * t1060 - s2_5 - s5_7 * t963 - s5_8 * t969 - s5_9 * t975 - s5_10 * t981
-            - s5_11 * t987 - s5_12 * t993 + s5_8 * t1065 + s5_9 * t1066 + s5_10 * t1067
-            + s5_11 * t1068 + s5_12 * t1069,
-        s5_7 * t1070 - s3_5 - s5_7 * t964 - s5_8 * t970 - s5_9 * t976 - s5_10 * t982
-            - s5_11 * t988 - s5_12 * t994 + s5_8 * t1071 + s5_9 * t1075 + s5_10 * t1076
-            + s5_11 * t1077 + s5_12 * t1078,
-        s5_7 * t1079 - s4_5 - s5_7 * t965 - s5_8 * t971 - s5_9 * t977 - s5_10 * t983
-            - s5_11 * t989 - s5_12 * t995 + s5_8 * t1080 + s5_9 * t1081 + s5_10 * t1084
-            + s5_11 * t1085 + s5_12 * t1086,
-        s5_7 * t1087 - s5_5 - s5_7 * t966 - s5_8 * t972 - s5_9 * t978 - s5_10 * t984
-            - s5_11 * t990 - s5_12 * t996 + s5_8 * t1088 + s5_9 * t1089 + s5_10 * t1090
-            + s5_11 * t1092 + s5_12 * t1093,
-        s5_7 * t1094 - s5_6 - s5_7 * t967 - s5_8 * t973 - s5_9 * t979 - s5_10 * t985
-            - s5_11 * t991 - s5_12 * t997 + s5_8 * t1095 + s5_9 * t1096 + s5_10 * t1097
-            + s5_11 * t1098 + s5_12 * t1099,
-        s6_7 * t1043 - p.q_weight[5] + s6_8 * t1044 + s6_9 * t1045 + s6_10 * t1046
-            + s6_11 * t1047 + s6_12 * t1048,
-        s6_7 * t1054 - s1_6 - s6_7 * t962 - s6_8 * t968 - s6_9 * t974 - s6_10 * t980
-            - s6_11 * t986 - s6_12 * t992 + s6_8 * t1055 + s6_9 * t1056 + s6_10 * t1057
-            + s6_11 * t1058 + s6_12 * t1059,
-        s6_7 * t1060 - s2_6 - s6_7 * t963 - s6_8 * t969 - s6_9 * t975 - s6_10 * t981
-            - s6_11 * t987 - s6_12 * t993 + s6_8 * t1065 + s6_9 * t1066 + s6_10 * t1067
-            + s6_11 * t1068 + s6_12 * t1069,
-        s6_7 * t1070 - s3_6 - s6_7 * t964 - s6_8 * t970 - s6_9 * t976 - s6_10 * t982
-            - s6_11 * t988 - s6_12 * t994 + s6_8 * t1071 + s6_9 * t1075 + s6_10 * t1076
-            + s6_11 * t1077 + s6_12 * t1078,
-        s6_7 * t1079 - s4_6 - s6_7 * t965 - s6_8 * t971 - s6_9 * t977 - s6_10 * t983
-            - s6_11 * t989 - s6_12 * t995 + s6_8 * t1080 + s6_9 * t1081 + s6_10 * t1084
-            + s6_11 * t1085 + s6_12 * t1086,
-        s6_7 * t1087 - s5_6 - s6_7 * t966 - s6_8 * t972 - s6_9 * t978 - s6_10 * t984
-            - s6_11 * t990 - s6_12 * t996 + s6_8 * t1088 + s6_9 * t1089 + s6_10 * t1090
-            + s6_11 * t1092 + s6_12 * t1093,
-        s6_7 * t1094 - s6_6 - s6_7 * t967 - s6_8 * t973 - s6_9 * t979 - s6_10 * t985
-            - s6_11 * t991 - s6_12 * t997 + s6_8 * t1095 + s6_9 * t1096 + s6_10 * t1097
-            + s6_11 * t1098 + s6_12 * t1099,
-        s7_7 * t1054 - 2.0 * s1_7 - p.q_weight[6] - 2.0 * s7_7 * t962 - 2.0 * s7_8 * t968
-            - 2.0 * s7_9 * t974 - 2.0 * s7_10 * t980 - 2.0 * s7_11 * t986
-            - 2.0 * s7_12 * t992 + s7_8 * t1055 + s7_9 * t1056 + s7_10 * t1057
-            + s7_11 * t1058 + s7_12 * t1059,
-        s7_7 * t1060 - s1_8 - s2_7 - s7_7 * t963 - s7_8 * t969 - s7_9 * t975
-            - s7_10 * t981 - s7_11 * t987 - s7_12 * t993 - s7_8 * t962 - s8_8 * t968
-            - s8_9 * t974 - s8_10 * t980 - s8_11 * t986 - s8_12 * t992 + s7_8 * t1065
-            + s7_9 * t1066 + s7_10 * t1067 + s7_11 * t1068 + s7_12 * t1069,
-        s7_7 * t1070 - s1_9 - s3_7 - s7_7 * t964 - s7_8 * t970 - s7_9 * t976
-            - s7_10 * t982 - s7_11 * t988 - s7_12 * t994 - s7_9 * t962 - s8_9 * t968
-            - s9_9 * t974 - s9_10 * t980 - s9_11 * t986 - s9_12 * t992 + s7_8 * t1071
-            + s7_9 * t1075 + s7_10 * t1076 + s7_11 * t1077 + s7_12 * t1078,
-        s7_7 * t1079 - s1_10 - s4_7 - s7_7 * t965 - s7_8 * t971 - s7_9 * t977
-            - s7_10 * t983 - s7_11 * t989 - s7_12 * t995 - s7_10 * t962 - s8_10 * t968
-            - s9_10 * t974 - s10_10 * t980 - s10_11 * t986 - s10_12 * t992 + s7_8 * t1080
-            + s7_9 * t1081 + s7_10 * t1084 + s7_11 * t1085 + s7_12 * t1086,
-        s7_7 * t1087 - s1_11 - s5_7 - s7_7 * t966 - s7_8 * t972 - s7_9 * t978
-            - s7_10 * t984 - s7_11 * t990 - s7_12 * t996 - s7_11 * t962 - s8_11 * t968
-            - s9_11 * t974 - s10_11 * t980 - s11_11 * t986 - s11_12 * t992 + s7_8 * t1088
-            + s7_9 * t1089 + s7_10 * t1090 + s7_11 * t1092 + s7_12 * t1093,
-        s7_7 * t1094 - s1_12 - s6_7 - s7_7 * t967 - s7_8 * t973 - s7_9 * t979
-            - s7_10 * t985 - s7_11 * t991 - s7_12 * t997 - s7_12 * t962 - s8_12 * t968
-            - s9_12 * t974 - s10_12 * t980 - s11_12 * t986 - s12_12 * t992 + s7_8 * t1095
-            + s7_9 * t1096 + s7_10 * t1097 + s7_11 * t1098 + s7_12 * t1099,
-        s7_8 * t1060 - 2.0 * s2_8 - p.q_weight[7] - 2.0 * s7_8 * t963 - 2.0 * s8_8 * t969
-            - 2.0 * s8_9 * t975 - 2.0 * s8_10 * t981 - 2.0 * s8_11 * t987
-            - 2.0 * s8_12 * t993 + s8_8 * t1065 + s8_9 * t1066 + s8_10 * t1067
-            + s8_11 * t1068 + s8_12 * t1069,
-        s7_8 * t1070 - s2_9 - s3_8 - s7_8 * t964 - s8_8 * t970 - s8_9 * t976
-            - s8_10 * t982 - s8_11 * t988 - s8_12 * t994 - s7_9 * t963 - s8_9 * t969
-            - s9_9 * t975 - s9_10 * t981 - s9_11 * t987 - s9_12 * t993 + s8_8 * t1071
-            + s8_9 * t1075 + s8_10 * t1076 + s8_11 * t1077 + s8_12 * t1078,
-        s7_8 * t1079 - s2_10 - s4_8 - s7_8 * t965 - s8_8 * t971 - s8_9 * t977
-            - s8_10 * t983 - s8_11 * t989 - s8_12 * t995 - s7_10 * t963 - s8_10 * t969
-            - s9_10 * t975 - s10_10 * t981 - s10_11 * t987 - s10_12 * t993 + s8_8 * t1080
-            + s8_9 * t1081 + s8_10 * t1084 + s8_11 * t1085 + s8_12 * t1086,
-        s7_8 * t1087 - s2_11 - s5_8 - s7_8 * t966 - s8_8 * t972 - s8_9 * t978
-            - s8_10 * t984 - s8_11 * t990 - s8_12 * t996 - s7_11 * t963 - s8_11 * t969
-            - s9_11 * t975 - s10_11 * t981 - s11_11 * t987 - s11_12 * t993 + s8_8 * t1088
-            + s8_9 * t1089 + s8_10 * t1090 + s8_11 * t1092 + s8_12 * t1093,
-        s7_8 * t1094 - s2_12 - s6_8 - s7_8 * t967 - s8_8 * t973 - s8_9 * t979
-            - s8_10 * t985 - s8_11 * t991 - s8_12 * t997 - s7_12 * t963 - s8_12 * t969
-            - s9_12 * t975 - s10_12 * t981 - s11_12 * t987 - s12_12 * t993 + s8_8 * t1095
-            + s8_9 * t1096 + s8_10 * t1097 + s8_11 * t1098 + s8_12 * t1099,
-        s7_9 * t1070 - 2.0 * s3_9 - p.q_weight[8] - 2.0 * s7_9 * t964 - 2.0 * s8_9 * t970
-            - 2.0 * s9_9 * t976 - 2.0 * s9_10 * t982 - 2.0 * s9_11 * t988
-            - 2.0 * s9_12 * t994 + s8_9 * t1071 + s9_9 * t1075 + s9_10 * t1076
-            + s9_11 * t1077 + s9_12 * t1078,
-        s7_9 * t1079 - s3_10 - s4_9 - s7_9 * t965 - s8_9 * t971 - s9_9 * t977
-            - s9_10 * t983 - s9_11 * t989 - s9_12 * t995 - s7_10 * t964 - s8_10 * t970
-            - s9_10 * t976 - s10_10 * t982 - s10_11 * t988 - s10_12 * t994 + s8_9 * t1080
-            + s9_9 * t1081 + s9_10 * t1084 + s9_11 * t1085 + s9_12 * t1086,
-        s7_9 * t1087 - s3_11 - s5_9 - s7_9 * t966 - s8_9 * t972 - s9_9 * t978
-            - s9_10 * t984 - s9_11 * t990 - s9_12 * t996 - s7_11 * t964 - s8_11 * t970
-            - s9_11 * t976 - s10_11 * t982 - s11_11 * t988 - s11_12 * t994 + s8_9 * t1088
-            + s9_9 * t1089 + s9_10 * t1090 + s9_11 * t1092 + s9_12 * t1093,
-        s7_9 * t1094 - s3_12 - s6_9 - s7_9 * t967 - s8_9 * t973 - s9_9 * t979
-            - s9_10 * t985 - s9_11 * t991 - s9_12 * t997 - s7_12 * t964 - s8_12 * t970
-            - s9_12 * t976 - s10_12 * t982 - s11_12 * t988 - s12_12 * t994 + s8_9 * t1095
-            + s9_9 * t1096 + s9_10 * t1097 + s9_11 * t1098 + s9_12 * t1099,
-        s7_10 * t1079 - 2.0 * s4_10 - p.q_weight[9] - 2.0 * s7_10 * t965
-            - 2.0 * s8_10 * t971 - 2.0 * s9_10 * t977 - 2.0 * s10_10 * t983
-            - 2.0 * s10_11 * t989 - 2.0 * s10_12 * t995 + s8_10 * t1080 + s9_10 * t1081
-            + s10_10 * t1084 + s10_11 * t1085 + s10_12 * t1086,
-        s7_10 * t1087 - s4_11 - s5_10 - s7_10 * t966 - s8_10 * t972 - s9_10 * t978
-            - s10_10 * t984 - s10_11 * t990 - s10_12 * t996 - s7_11 * t965 - s8_11 * t971
-            - s9_11 * t977 - s10_11 * t983 - s11_11 * t989 - s11_12 * t995
-            + s8_10 * t1088 + s9_10 * t1089 + s10_10 * t1090 + s10_11 * t1092
-            + s10_12 * t1093,
-        s7_10 * t1094 - s4_12 - s6_10 - s7_10 * t967 - s8_10 * t973 - s9_10 * t979
-            - s10_10 * t985 - s10_11 * t991 - s10_12 * t997 - s7_12 * t965 - s8_12 * t971
-            - s9_12 * t977 - s10_12 * t983 - s11_12 * t989 - s12_12 * t995
-            + s8_10 * t1095 + s9_10 * t1096 + s10_10 * t1097 + s10_11 * t1098
-            + s10_12 * t1099,
-        s7_11 * t1087 - 2.0 * s5_11 - p.q_weight[10] - 2.0 * s7_11 * t966
-            - 2.0 * s8_11 * t972 - 2.0 * s9_11 * t978 - 2.0 * s10_11 * t984
-            - 2.0 * s11_11 * t990 - 2.0 * s11_12 * t996 + s8_11 * t1088 + s9_11 * t1089
-            + s10_11 * t1090 + s11_11 * t1092 + s11_12 * t1093,
-        s7_11 * t1094 - s5_12 - s6_11 - s7_11 * t967 - s8_11 * t973 - s9_11 * t979
-            - s10_11 * t985 - s11_11 * t991 - s11_12 * t997 - s7_12 * t966 - s8_12 * t972
-            - s9_12 * t978 - s10_12 * t984 - s11_12 * t990 - s12_12 * t996
-            + s8_11 * t1095 + s9_11 * t1096 + s10_11 * t1097 + s11_11 * t1098
-            + s11_12 * t1099,
-        s7_12 * t1094 - 2.0 * s6_12 - p.q_weight[11] - 2.0 * s7_12 * t967
-            - 2.0 * s8_12 * t973 - 2.0 * s9_12 * t979 - 2.0 * s10_12 * t985
-            - 2.0 * s11_12 * t991 - 2.0 * s12_12 * t997 + s8_12 * t1095 + s9_12 * t1096
-            + s10_12 * t1097 + s11_12 * t1098 + s12_12 * t1099,
+        t478 * t493 * t493 - p.q_weight[0] + t479 * t492 * t492 + t480 * t491 * t491
+            + t481 * t490 * t490 + t482 * t489 * t489 + t483 * t488 * t488,
+        t478 * t493 * t503 + t479 * t492 * t502 + t480 * t491 * t501 + t481 * t490 * t500
+            + t482 * t489 * t499 + t483 * t488 * t498,
+        t478 * t493 * t513 + t479 * t492 * t512 + t480 * t491 * t511 + t481 * t490 * t510
+            + t482 * t489 * t509 + t483 * t488 * t508,
+        t478 * t493 * t523 + t479 * t492 * t522 + t480 * t491 * t521 + t481 * t490 * t520
+            + t482 * t489 * t519 + t483 * t488 * t518,
+        t478 * t493 * t533 + t479 * t492 * t532 + t480 * t491 * t531 + t481 * t490 * t530
+            + t482 * t489 * t529 + t483 * t488 * t528,
+        t478 * t493 * t543 + t479 * t492 * t542 + t480 * t491 * t541 + t481 * t490 * t540
+            + t482 * t489 * t539 + t483 * t488 * t538,
+        t343 * t493 - s1_1 + t363 * t492 + t389 * t491 + t404 * t490 + t423 * t489
+            + t439 * t488 + t478 * t493 * t553 + t479 * t492 * t552 + t480 * t491 * t551
+            + t481 * t490 * t550 + t482 * t489 * t549 + t483 * t488 * t548,
+        t348 * t493 - s1_2 + t369 * t492 + t393 * t491 + t410 * t490 + t428 * t489
+            + t447 * t488 + t478 * t493 * t563 + t479 * t492 * t562 + t480 * t491 * t561
+            + t481 * t490 * t560 + t482 * t489 * t559 + t483 * t488 * t558,
+        t352 * t493 - s1_3 + t372 * t492 + t395 * t491 + t412 * t490 + t430 * t489
+            + t448 * t488 + t478 * t493 * t573 + t479 * t492 * t572 + t480 * t491 * t571
+            + t481 * t490 * t570 + t482 * t489 * t569 + t483 * t488 * t568,
+        t355 * t493 - s1_4 + t376 * t492 + t397 * t491 + t413 * t490 + t432 * t489
+            + t450 * t488 + t478 * t493 * t583 + t479 * t492 * t582 + t480 * t491 * t581
+            + t481 * t490 * t580 + t482 * t489 * t579 + t483 * t488 * t578,
+        t357 * t493 - s1_5 + t379 * t492 + t398 * t491 + t416 * t490 + dq6 * t433 * t489
+            + t451 * t488 + t478 * t493 * t593 + t479 * t492 * t592 + t480 * t491 * t591
+            + t481 * t490 * t590 + t482 * t489 * t589 + t483 * t488 * t588,
+        t358 * t493 - s1_6 + t384 * t492 + t399 * t491 + t418 * t490 + t434 * t489
+            + t478 * t493 * t603 + t479 * t492 * t602 + t480 * t491 * t601
+            + t481 * t490 * t600 + t482 * t489 * t599 + t483 * t488 * t598,
+        t478 * t503 * t503 - p.q_weight[1] + t479 * t502 * t502 + t480 * t501 * t501
+            + t481 * t500 * t500 + t482 * t499 * t499 + t483 * t498 * t498,
+        t478 * t503 * t513 + t479 * t502 * t512 + t480 * t501 * t511 + t481 * t500 * t510
+            + t482 * t499 * t509 + t483 * t498 * t508,
+        t478 * t503 * t523 + t479 * t502 * t522 + t480 * t501 * t521 + t481 * t500 * t520
+            + t482 * t499 * t519 + t483 * t498 * t518,
+        t478 * t503 * t533 + t479 * t502 * t532 + t480 * t501 * t531 + t481 * t500 * t530
+            + t482 * t499 * t529 + t483 * t498 * t528,
+        t478 * t503 * t543 + t479 * t502 * t542 + t480 * t501 * t541 + t481 * t500 * t540
+            + t482 * t499 * t539 + t483 * t498 * t538,
+        t343 * t503 - s1_2 + t363 * t502 + t389 * t501 + t404 * t500 + t423 * t499
+            + t439 * t498 + t478 * t503 * t553 + t479 * t502 * t552 + t480 * t501 * t551
+            + t481 * t500 * t550 + t482 * t499 * t549 + t483 * t498 * t548,
+        t348 * t503 - s2_2 + t369 * t502 + t393 * t501 + t410 * t500 + t428 * t499
+            + t447 * t498 + t478 * t503 * t563 + t479 * t502 * t562 + t480 * t501 * t561
+            + t481 * t500 * t560 + t482 * t499 * t559 + t483 * t498 * t558,
+        t352 * t503 - s2_3 + t372 * t502 + t395 * t501 + t412 * t500 + t430 * t499
+            + t448 * t498 + t478 * t503 * t573 + t479 * t502 * t572 + t480 * t501 * t571
+            + t481 * t500 * t570 + t482 * t499 * t569 + t483 * t498 * t568,
+        t355 * t503 - s2_4 + t376 * t502 + t397 * t501 + t413 * t500 + t432 * t499
+            + t450 * t498 + t478 * t503 * t583 + t479 * t502 * t582 + t480 * t501 * t581
+            + t481 * t500 * t580 + t482 * t499 * t579 + t483 * t498 * t578,
+        t357 * t503 - s2_5 + t379 * t502 + t398 * t501 + t416 * t500 + dq6 * t433 * t499
+            + t451 * t498 + t478 * t503 * t593 + t479 * t502 * t592 + t480 * t501 * t591
+            + t481 * t500 * t590 + t482 * t499 * t589 + t483 * t498 * t588,
+        t358 * t503 - s2_6 + t384 * t502 + t399 * t501 + t418 * t500 + t434 * t499
+            + t478 * t503 * t603 + t479 * t502 * t602 + t480 * t501 * t601
+            + t481 * t500 * t600 + t482 * t499 * t599 + t483 * t498 * t598,
+        t478 * t513 * t513 - p.q_weight[2] + t479 * t512 * t512 + t480 * t511 * t511
+            + t481 * t510 * t510 + t482 * t509 * t509 + t483 * t508 * t508,
+        t478 * t513 * t523 + t479 * t512 * t522 + t480 * t511 * t521 + t481 * t510 * t520
+            + t482 * t509 * t519 + t483 * t508 * t518,
+        t478 * t513 * t533 + t479 * t512 * t532 + t480 * t511 * t531 + t481 * t510 * t530
+            + t482 * t509 * t529 + t483 * t508 * t528,
+        t478 * t513 * t543 + t479 * t512 * t542 + t480 * t511 * t541 + t481 * t510 * t540
+            + t482 * t509 * t539 + t483 * t508 * t538,
+        t343 * t513 - s1_3 + t363 * t512 + t389 * t511 + t404 * t510 + t423 * t509
+            + t439 * t508 + t478 * t513 * t553 + t479 * t512 * t552 + t480 * t511 * t551
+            + t481 * t510 * t550 + t482 * t509 * t549 + t483 * t508 * t548,
+        t348 * t513 - s2_3 + t369 * t512 + t393 * t511 + t410 * t510 + t428 * t509
+            + t447 * t508 + t478 * t513 * t563 + t479 * t512 * t562 + t480 * t511 * t561
+            + t481 * t510 * t560 + t482 * t509 * t559 + t483 * t508 * t558,
+        t352 * t513 - s3_3 + t372 * t512 + t395 * t511 + t412 * t510 + t430 * t509
+            + t448 * t508 + t478 * t513 * t573 + t479 * t512 * t572 + t480 * t511 * t571
+            + t481 * t510 * t570 + t482 * t509 * t569 + t483 * t508 * t568,
+        t355 * t513 - s3_4 + t376 * t512 + t397 * t511 + t413 * t510 + t432 * t509
+            + t450 * t508 + t478 * t513 * t583 + t479 * t512 * t582 + t480 * t511 * t581
+            + t481 * t510 * t580 + t482 * t509 * t579 + t483 * t508 * t578,
+        t357 * t513 - s3_5 + t379 * t512 + t398 * t511 + t416 * t510 + dq6 * t433 * t509
+            + t451 * t508 + t478 * t513 * t593 + t479 * t512 * t592 + t480 * t511 * t591
+            + t481 * t510 * t590 + t482 * t509 * t589 + t483 * t508 * t588,
+        t358 * t513 - s3_6 + t384 * t512 + t399 * t511 + t418 * t510 + t434 * t509
+            + t478 * t513 * t603 + t479 * t512 * t602 + t480 * t511 * t601
+            + t481 * t510 * t600 + t482 * t509 * t599 + t483 * t508 * t598,
+        t478 * t523 * t523 - p.q_weight[3] + t479 * t522 * t522 + t480 * t521 * t521
+            + t481 * t520 * t520 + t482 * t519 * t519 + t483 * t518 * t518,
+        t478 * t523 * t533 + t479 * t522 * t532 + t480 * t521 * t531 + t481 * t520 * t530
+            + t482 * t519 * t529 + t483 * t518 * t528,
+        t478 * t523 * t543 + t479 * t522 * t542 + t480 * t521 * t541 + t481 * t520 * t540
+            + t482 * t519 * t539 + t483 * t518 * t538,
+        t343 * t523 - s1_4 + t363 * t522 + t389 * t521 + t404 * t520 + t423 * t519
+            + t439 * t518 + t478 * t523 * t553 + t479 * t522 * t552 + t480 * t521 * t551
+            + t481 * t520 * t550 + t482 * t519 * t549 + t483 * t518 * t548,
+        t348 * t523 - s2_4 + t369 * t522 + t393 * t521 + t410 * t520 + t428 * t519
+            + t447 * t518 + t478 * t523 * t563 + t479 * t522 * t562 + t480 * t521 * t561
+            + t481 * t520 * t560 + t482 * t519 * t559 + t483 * t518 * t558,
+        t352 * t523 - s3_4 + t372 * t522 + t395 * t521 + t412 * t520 + t430 * t519
+            + t448 * t518 + t478 * t523 * t573 + t479 * t522 * t572 + t480 * t521 * t571
+            + t481 * t520 * t570 + t482 * t519 * t569 + t483 * t518 * t568,
+        t355 * t523 - s4_4 + t376 * t522 + t397 * t521 + t413 * t520 + t432 * t519
+            + t450 * t518 + t478 * t523 * t583 + t479 * t522 * t582 + t480 * t521 * t581
+            + t481 * t520 * t580 + t482 * t519 * t579 + t483 * t518 * t578,
+        t357 * t523 - s4_5 + t379 * t522 + t398 * t521 + t416 * t520 + dq6 * t433 * t519
+            + t451 * t518 + t478 * t523 * t593 + t479 * t522 * t592 + t480 * t521 * t591
+            + t481 * t520 * t590 + t482 * t519 * t589 + t483 * t518 * t588,
+        t358 * t523 - s4_6 + t384 * t522 + t399 * t521 + t418 * t520 + t434 * t519
+            + t478 * t523 * t603 + t479 * t522 * t602 + t480 * t521 * t601
+            + t481 * t520 * t600 + t482 * t519 * t599 + t483 * t518 * t598,
+        t478 * t533 * t533 - p.q_weight[4] + t479 * t532 * t532 + t480 * t531 * t531
+            + t481 * t530 * t530 + t482 * t529 * t529 + t483 * t528 * t528,
+        t478 * t533 * t543 + t479 * t532 * t542 + t480 * t531 * t541 + t481 * t530 * t540
+            + t482 * t529 * t539 + t483 * t528 * t538,
+        t343 * t533 - s1_5 + t363 * t532 + t389 * t531 + t404 * t530 + t423 * t529
+            + t439 * t528 + t478 * t533 * t553 + t479 * t532 * t552 + t480 * t531 * t551
+            + t481 * t530 * t550 + t482 * t529 * t549 + t483 * t528 * t548,
+        t348 * t533 - s2_5 + t369 * t532 + t393 * t531 + t410 * t530 + t428 * t529
+            + t447 * t528 + t478 * t533 * t563 + t479 * t532 * t562 + t480 * t531 * t561
+            + t481 * t530 * t560 + t482 * t529 * t559 + t483 * t528 * t558,
+        t352 * t533 - s3_5 + t372 * t532 + t395 * t531 + t412 * t530 + t430 * t529
+            + t448 * t528 + t478 * t533 * t573 + t479 * t532 * t572 + t480 * t531 * t571
+            + t481 * t530 * t570 + t482 * t529 * t569 + t483 * t528 * t568,
+        t355 * t533 - s4_5 + t376 * t532 + t397 * t531 + t413 * t530 + t432 * t529
+            + t450 * t528 + t478 * t533 * t583 + t479 * t532 * t582 + t480 * t531 * t581
+            + t481 * t530 * t580 + t482 * t529 * t579 + t483 * t528 * t578,
+        t357 * t533 - s5_5 + t379 * t532 + t398 * t531 + t416 * t530 + dq6 * t433 * t529
+            + t451 * t528 + t478 * t533 * t593 + t479 * t532 * t592 + t480 * t531 * t591
+            + t481 * t530 * t590 + t482 * t529 * t589 + t483 * t528 * t588,
+        t358 * t533 - s5_6 + t384 * t532 + t399 * t531 + t418 * t530 + t434 * t529
+            + t478 * t533 * t603 + t479 * t532 * t602 + t480 * t531 * t601
+            + t481 * t530 * t600 + t482 * t529 * t599 + t483 * t528 * t598,
+        t478 * t543 * t543 - p.q_weight[5] + t479 * t542 * t542 + t480 * t541 * t541
+            + t481 * t540 * t540 + t482 * t539 * t539 + t483 * t538 * t538,
+        t343 * t543 - s1_6 + t363 * t542 + t389 * t541 + t404 * t540 + t423 * t539
+            + t439 * t538 + t478 * t543 * t553 + t479 * t542 * t552 + t480 * t541 * t551
+            + t481 * t540 * t550 + t482 * t539 * t549 + t483 * t538 * t548,
+        t348 * t543 - s2_6 + t369 * t542 + t393 * t541 + t410 * t540 + t428 * t539
+            + t447 * t538 + t478 * t543 * t563 + t479 * t542 * t562 + t480 * t541 * t561
+            + t481 * t540 * t560 + t482 * t539 * t559 + t483 * t538 * t558,
+        t352 * t543 - s3_6 + t372 * t542 + t395 * t541 + t412 * t540 + t430 * t539
+            + t448 * t538 + t478 * t543 * t573 + t479 * t542 * t572 + t480 * t541 * t571
+            + t481 * t540 * t570 + t482 * t539 * t569 + t483 * t538 * t568,
+        t355 * t543 - s4_6 + t376 * t542 + t397 * t541 + t413 * t540 + t432 * t539
+            + t450 * t538 + t478 * t543 * t583 + t479 * t542 * t582 + t480 * t541 * t581
+            + t481 * t540 * t580 + t482 * t539 * t579 + t483 * t538 * t578,
+        t357 * t543 - s5_6 + t379 * t542 + t398 * t541 + t416 * t540 + dq6 * t433 * t539
+            + t451 * t538 + t478 * t543 * t593 + t479 * t542 * t592 + t480 * t541 * t591
+            + t481 * t540 * t590 + t482 * t539 * t589 + t483 * t538 * t588,
+        t358 * t543 - s6_6 + t384 * t542 + t399 * t541 + t418 * t540 + t434 * t539
+            + t478 * t543 * t603 + t479 * t542 * t602 + t480 * t541 * t601
+            + t481 * t540 * t600 + t482 * t539 * t599 + t483 * t538 * t598,
+        2.0 * t343 * t553 - 2.0 * s1_7 - p.q_weight[6] + 2.0 * t363 * t552
+            + 2.0 * t389 * t551 + 2.0 * t404 * t550 + 2.0 * t423 * t549
+            + 2.0 * t439 * t548 + t478 * t553 * t553 + t479 * t552 * t552
+            + t480 * t551 * t551 + t481 * t550 * t550 + t482 * t549 * t549
+            + t483 * t548 * t548,
+        t348 * t553 - s1_8 - s2_7 + t369 * t552 + t393 * t551 + t410 * t550 + t428 * t549
+            + t447 * t548 + t343 * t563 + t363 * t562 + t389 * t561 + t404 * t560
+            + t423 * t559 + t439 * t558 + t478 * t553 * t563 + t479 * t552 * t562
+            + t480 * t551 * t561 + t481 * t550 * t560 + t482 * t549 * t559
+            + t483 * t548 * t558,
+        t352 * t553 - s1_9 - s3_7 + t372 * t552 + t395 * t551 + t412 * t550 + t430 * t549
+            + t448 * t548 + t343 * t573 + t363 * t572 + t389 * t571 + t404 * t570
+            + t423 * t569 + t439 * t568 + t478 * t553 * t573 + t479 * t552 * t572
+            + t480 * t551 * t571 + t481 * t550 * t570 + t482 * t549 * t569
+            + t483 * t548 * t568,
+        t355 * t553 - s1_10 - s4_7 + t376 * t552 + t397 * t551 + t413 * t550
+            + t432 * t549 + t450 * t548 + t343 * t583 + t363 * t582 + t389 * t581
+            + t404 * t580 + t423 * t579 + t439 * t578 + t478 * t553 * t583
+            + t479 * t552 * t582 + t480 * t551 * t581 + t481 * t550 * t580
+            + t482 * t549 * t579 + t483 * t548 * t578,
+        t357 * t553 - s1_11 - s5_7 + t379 * t552 + t398 * t551 + t416 * t550
+            + dq6 * t433 * t549 + t451 * t548 + t343 * t593 + t363 * t592 + t389 * t591
+            + t404 * t590 + t423 * t589 + t439 * t588 + t478 * t553 * t593
+            + t479 * t552 * t592 + t480 * t551 * t591 + t481 * t550 * t590
+            + t482 * t549 * t589 + t483 * t548 * t588,
+        t358 * t553 - s1_12 - s6_7 + t384 * t552 + t399 * t551 + t418 * t550
+            + t434 * t549 + t343 * t603 + t363 * t602 + t389 * t601 + t404 * t600
+            + t423 * t599 + t439 * t598 + t478 * t553 * t603 + t479 * t552 * t602
+            + t480 * t551 * t601 + t481 * t550 * t600 + t482 * t549 * t599
+            + t483 * t548 * t598,
+        2.0 * t348 * t563 - 2.0 * s2_8 - p.q_weight[7] + 2.0 * t369 * t562
+            + 2.0 * t393 * t561 + 2.0 * t410 * t560 + 2.0 * t428 * t559
+            + 2.0 * t447 * t558 + t478 * t563 * t563 + t479 * t562 * t562
+            + t480 * t561 * t561 + t481 * t560 * t560 + t482 * t559 * t559
+            + t483 * t558 * t558,
+        t352 * t563 - s2_9 - s3_8 + t372 * t562 + t395 * t561 + t412 * t560 + t430 * t559
+            + t448 * t558 + t348 * t573 + t369 * t572 + t393 * t571 + t410 * t570
+            + t428 * t569 + t447 * t568 + t478 * t563 * t573 + t479 * t562 * t572
+            + t480 * t561 * t571 + t481 * t560 * t570 + t482 * t559 * t569
+            + t483 * t558 * t568,
+        t355 * t563 - s2_10 - s4_8 + t376 * t562 + t397 * t561 + t413 * t560
+            + t432 * t559 + t450 * t558 + t348 * t583 + t369 * t582 + t393 * t581
+            + t410 * t580 + t428 * t579 + t447 * t578 + t478 * t563 * t583
+            + t479 * t562 * t582 + t480 * t561 * t581 + t481 * t560 * t580
+            + t482 * t559 * t579 + t483 * t558 * t578,
+        t357 * t563 - s2_11 - s5_8 + t379 * t562 + t398 * t561 + t416 * t560
+            + dq6 * t433 * t559 + t451 * t558 + t348 * t593 + t369 * t592 + t393 * t591
+            + t410 * t590 + t428 * t589 + t447 * t588 + t478 * t563 * t593
+            + t479 * t562 * t592 + t480 * t561 * t591 + t481 * t560 * t590
+            + t482 * t559 * t589 + t483 * t558 * t588,
+        t358 * t563 - s2_12 - s6_8 + t384 * t562 + t399 * t561 + t418 * t560
+            + t434 * t559 + t348 * t603 + t369 * t602 + t393 * t601 + t410 * t600
+            + t428 * t599 + t447 * t598 + t478 * t563 * t603 + t479 * t562 * t602
+            + t480 * t561 * t601 + t481 * t560 * t600 + t482 * t559 * t599
+            + t483 * t558 * t598,
+        2.0 * t352 * t573 - 2.0 * s3_9 - p.q_weight[8] + 2.0 * t372 * t572
+            + 2.0 * t395 * t571 + 2.0 * t412 * t570 + 2.0 * t430 * t569
+            + 2.0 * t448 * t568 + t478 * t573 * t573 + t479 * t572 * t572
+            + t480 * t571 * t571 + t481 * t570 * t570 + t482 * t569 * t569
+            + t483 * t568 * t568,
+        t355 * t573 - s3_10 - s4_9 + t376 * t572 + t397 * t571 + t413 * t570
+            + t432 * t569 + t450 * t568 + t352 * t583 + t372 * t582 + t395 * t581
+            + t412 * t580 + t430 * t579 + t448 * t578 + t478 * t573 * t583
+            + t479 * t572 * t582 + t480 * t571 * t581 + t481 * t570 * t580
+            + t482 * t569 * t579 + t483 * t568 * t578,
+        t357 * t573 - s3_11 - s5_9 + t379 * t572 + t398 * t571 + t416 * t570
+            + dq6 * t433 * t569 + t451 * t568 + t352 * t593 + t372 * t592 + t395 * t591
+            + t412 * t590 + t430 * t589 + t448 * t588 + t478 * t573 * t593
+            + t479 * t572 * t592 + t480 * t571 * t591 + t481 * t570 * t590
+            + t482 * t569 * t589 + t483 * t568 * t588,
+        t358 * t573 - s3_12 - s6_9 + t384 * t572 + t399 * t571 + t418 * t570
+            + t434 * t569 + t352 * t603 + t372 * t602 + t395 * t601 + t412 * t600
+            + t430 * t599 + t448 * t598 + t478 * t573 * t603 + t479 * t572 * t602
+            + t480 * t571 * t601 + t481 * t570 * t600 + t482 * t569 * t599
+            + t483 * t568 * t598,
+        2.0 * t355 * t583 - 2.0 * s4_10 - p.q_weight[9] + 2.0 * t376 * t582
+            + 2.0 * t397 * t581 + 2.0 * t413 * t580 + 2.0 * t432 * t579
+            + 2.0 * t450 * t578 + t478 * t583 * t583 + t479 * t582 * t582
+            + t480 * t581 * t581 + t481 * t580 * t580 + t482 * t579 * t579
+            + t483 * t578 * t578,
+        t357 * t583 - s4_11 - s5_10 + t379 * t582 + t398 * t581 + t416 * t580
+            + dq6 * t433 * t579 + t451 * t578 + t355 * t593 + t376 * t592 + t397 * t591
+            + t413 * t590 + t432 * t589 + t450 * t588 + t478 * t583 * t593
+            + t479 * t582 * t592 + t480 * t581 * t591 + t481 * t580 * t590
+            + t482 * t579 * t589 + t483 * t578 * t588,
+        t358 * t583 - s4_12 - s6_10 + t384 * t582 + t399 * t581 + t418 * t580
+            + t434 * t579 + t355 * t603 + t376 * t602 + t397 * t601 + t413 * t600
+            + t432 * t599 + t450 * t598 + t478 * t583 * t603 + t479 * t582 * t602
+            + t480 * t581 * t601 + t481 * t580 * t600 + t482 * t579 * t599
+            + t483 * t578 * t598,
+        2.0 * t357 * t593 - 2.0 * s5_11 - p.q_weight[10] + 2.0 * t379 * t592
+            + 2.0 * t398 * t591 + 2.0 * t416 * t590 + 2.0 * dq6 * t433 * t589
+            + 2.0 * t451 * t588 + t478 * t593 * t593 + t479 * t592 * t592
+            + t480 * t591 * t591 + t481 * t590 * t590 + t482 * t589 * t589
+            + t483 * t588 * t588,
+        t358 * t593 - s5_12 - s6_11 + t384 * t592 + t399 * t591 + t418 * t590
+            + t434 * t589 + t357 * t603 + t379 * t602 + t398 * t601 + t416 * t600
+            + dq6 * t433 * t599 + t451 * t598 + t478 * t593 * t603 + t479 * t592 * t602
+            + t480 * t591 * t601 + t481 * t590 * t600 + t482 * t589 * t599
+            + t483 * t588 * t598,
+        2.0 * t358 * t603 - 2.0 * s6_12 - p.q_weight[11] + 2.0 * t384 * t602
+            + 2.0 * t399 * t601 + 2.0 * t418 * t600 + 2.0 * t434 * t599
+            + t478 * t603 * t603 + t479 * t602 * t602 + t480 * t601 * t601
+            + t481 * t600 * t600 + t482 * t599 * t599 + t483 * t598 * t598,
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -6706,382 +3561,255 @@ pub fn control(
     let s11_11 = s[75];
     let s11_12 = s[76];
     let s12_12 = s[77];
-    let t0 = q1.cos();
-    let t1 = q1.sin();
-    let t2 = q2.cos();
-    let t3 = q2.sin();
-    let t4 = p.a2 * t2;
-    let t5 = p.a2 * t3;
-    let t6 = q3.cos();
-    let t7 = q3.sin();
-    let t8 = q4.cos();
-    let t9 = q4.sin();
-    let t10 = q5.cos();
-    let t11 = q5.sin();
-    let t12 = q6.cos();
-    let t13 = q6.sin();
-    let t14 = p.a2 * t0 * t2;
-    let t15 = p.a2 * t1 * t2;
-    let t16 = t2 * t6 - t3 * t7;
-    let t17 = t2 * t7;
-    let t18 = t3 * t6;
-    let t19 = -t17 - t18;
-    let t20 = p.a3 * t2 * t6;
-    let t21 = p.a3 * t3 * t7;
-    let t22 = t17 + t18;
-    let t23 = p.a3 * t3 * t6;
-    let t24 = p.a3 * t2 * t7;
-    let t25 = p.d3 * t1;
-    let t26 = p.a3 * t0 * t2 * t6;
-    let t27 = p.a3 * t0 * t3 * t7;
-    let t28 = p.d3 * t0;
-    let t29 = p.a3 * t1 * t2 * t6;
-    let t30 = p.a3 * t1 * t3 * t7;
-    let t31 = p.d4 * t2 * t7;
-    let t32 = p.d4 * t3 * t6;
-    let t33 = t4 + t20 - t21 - t31 - t32;
-    let t34 = t3 * t6 * t8 + t2 * t7 * t8;
-    let t35 = t3 * t6 * t9;
-    let t36 = t2 * t7 * t9;
-    let t37 = t35 + t36;
-    let t38 = t5 + t23 + t24 + p.d4 * t2 * t6 - p.d4 * t3 * t7;
-    let t39 = t1 * t8;
-    let t40 = t0 * t2 * t6 * t9;
-    let t41 = t0 * t3 * t7 * t9;
-    let t42 = t14 + t25 + t26 - t27 - p.d4 * t0 * t2 * t7 - p.d4 * t0 * t3 * t6;
-    let t43 = t0 * t8;
-    let t44 = t1 * t2 * t6 * t9;
-    let t45 = t1 * t3 * t7 * t9;
-    let t46 = t15 - t28 + t29 - t30 - p.d4 * t1 * t2 * t7 - p.d4 * t1 * t3 * t6;
-    let t47 = t3 * t7 * t8 * t11 - t2 * t6 * t8 * t11 - t2 * t7 * t10 - t3 * t6 * t10;
-    let t48 = t2 * t6 * t11 + t2 * t7 * t8 * t10 + t3 * t6 * t8 * t10 - t3 * t7 * t11;
-    let t49 = -t35 - t36;
-    let t50 = t2 * t6 * t10 - t2 * t7 * t8 * t11 - t3 * t6 * t8 * t11 - t3 * t7 * t10;
-    let t51 = -t9 * t10 * t12 - t8 * t13;
-    let t52 = t9 * t10 * t13 - t8 * t12;
-    let t53 = t2 * t6 * t11 * t12 + t2 * t7 * t8 * t10 * t12 - t2 * t7 * t9 * t13
-        + t3 * t6 * t8 * t10 * t12 - t3 * t6 * t9 * t13 - t3 * t7 * t11 * t12;
-    let t54 = t3 * t7 * t11 * t13 - t2 * t6 * t11 * t13 - t2 * t7 * t8 * t10 * t13
-        - t2 * t7 * t9 * t12 - t3 * t6 * t8 * t10 * t13 - t3 * t6 * t9 * t12;
-    let t55 = p.a2 + p.r2x;
-    let t56 = p.r2y * t3;
-    let t57 = p.r2x * t2;
-    let t58 = t56 - t4 - t57;
-    let t59 = p.a2 * t7;
-    let t60 = p.d3 * t2 * t6 - p.d3 * t3 * t7 - p.r3y * t2 * t6 + p.r3y * t3 * t7;
-    let t61 = t16
-        * (p.r3x + (t0 * t2 * t6 - t0 * t3 * t7) * (t14 + t25 + t26 - t27)
-            + (t1 * t2 * t6 - t1 * t3 * t7) * (t15 - t28 + t29 - t30)
-            + t22 * (t5 + t23 + t24)) - t22 * (p.r3z - t59);
-    let t62 = p.r3y * t2 * t7 - p.d3 * t2 * t7 - p.d3 * t3 * t6 + p.r3y * t3 * t6;
-    let t63 = p.a2 * t6;
-    let t64 = p.a3 + t63;
-    let t65 = p.a3 + p.r3x + t63;
-    let t66 = t59 - p.r3z;
-    let t67 = p.a3 + p.r3x;
-    let t68 = (t0 * t2 * t6 * t8 - t1 * t9 - t0 * t3 * t7 * t8) * t42
-        + (t0 * t9 + t1 * t2 * t6 * t8 - t1 * t3 * t7 * t8) * t46 + t34 * t38;
-    let t69 = (t39 + t40 - t41) * t42 + (t44 - t43 - t45) * t46 + t37 * t38;
-    let t70 = p.r4y + (-t0 * t2 * t7 - t0 * t3 * t6) * t42
-        + (-t1 * t2 * t7 - t1 * t3 * t6) * t46 + t16 * t38;
-    let t71 = t16 * t69 - t37 * t70;
-    let t72 = t37 * t68 - t34 * t69;
-    let t73 = t34 * t70 - t16 * t68;
-    let t74 = p.d4 * t8;
-    let t75 = p.r4y * t8;
-    let t76 = p.a2 * t7 * t8 - t74 - t75;
-    let t77 = p.d4 * t9;
-    let t78 = p.r4y * t9;
-    let t79 = p.a2 * t7 * t9 - t77 - t78;
-    let t80 = -t74 - t75;
-    let t81 = -t77 - t78;
-    let t82 = p.i4xx * t9 * t34;
-    let t83 = p.i4zz * t8 * t37;
-    let t84 = p.i4xx * t9 * t9;
-    let t85 = p.i4zz * t8 * t8;
-    let t86 = t38 * t48;
-    let t87 = t42
-        * (t0 * t2 * t6 * t8 * t10 - t1 * t9 * t10 - t0 * t2 * t7 * t11
-            - t0 * t3 * t6 * t11 - t0 * t3 * t7 * t8 * t10)
-        + t46
-            * (t0 * t9 * t10 + t1 * t2 * t6 * t8 * t10 - t1 * t2 * t7 * t11
-                - t1 * t3 * t6 * t11 - t1 * t3 * t7 * t8 * t10) + t86;
-    let t88 = t42 * (t41 - t39 - t40) + t46 * (t43 - t44 + t45) + t38 * t49;
-    let t89 = t42
-        * (t1 * t9 * t11 - t0 * t2 * t6 * t8 * t11 - t0 * t2 * t7 * t10
-            - t0 * t3 * t6 * t10 + t0 * t3 * t7 * t8 * t11);
-    let t90 = t46
-        * (t1 * t3 * t7 * t8 * t11 - t0 * t9 * t11 - t1 * t2 * t6 * t8 * t11
-            - t1 * t2 * t7 * t10 - t1 * t3 * t6 * t10);
-    let t91 = t38 * t50;
-    let t92 = t89 + t90 + t91;
-    let t93 = t49 * t92 - t50 * t88;
-    let t94 = t50 * t87 - t48 * t92;
-    let t95 = t48 * t88 - t49 * t87;
-    let t96 = t86
-        + t33 * (t2 * t6 * t8 * t10 - t2 * t7 * t11 - t3 * t6 * t11 - t3 * t7 * t8 * t10)
-        - p.d3 * t9 * t10;
-    let t97 = -p.d3 * t8 - p.a2 * t6 * t9 - p.a3 * t9;
-    let t98 = t33 * t47;
-    let t99 = p.d3 * t9 * t11;
-    let t100 = t91 + t98 + t99;
-    let t101 = -t8 * t100 - t9 * t11 * t97;
-    let t102 = t9 * t11 * t96 + t9 * t10 * t100;
-    let t103 = t8 * t96 - t9 * t10 * t97;
-    let t104 = p.a3 * t11 - p.d4 * t8 * t10;
-    let t105 = p.a3 * t10 + p.d4 * t8 * t11;
-    let t106 = p.i5yy * t8;
-    let t107 = p.i5xx * t9 * t10 * t48;
-    let t108 = p.i5yy * t8 * t49;
-    let t109 = p.i5zz * t9 * t11 * t50;
-    let t110 = p.i5xx * t9 * t9 * t10 * t10;
-    let t111 = p.i5yy * t8 * t8;
-    let t112 = p.i5zz * t9 * t9 * t11 * t11;
-    let t113 = p.i5xx * t9 * t10 * t11;
-    let t114 = p.i5zz * t9 * t10 * t11;
-    let t115 = t105 * t105;
-    let t116 = t38 * t53;
-    let t117 = t42
-        * (t0 * t2 * t6 * t8 * t10 * t12 - t0 * t2 * t6 * t9 * t13
-            - t0 * t2 * t7 * t11 * t12 - t0 * t3 * t6 * t11 * t12
-            - t0 * t3 * t7 * t8 * t10 * t12 + t0 * t3 * t7 * t9 * t13 - t1 * t8 * t13
-            - t1 * t9 * t10 * t12)
-        + t46
-            * (t0 * t8 * t13 + t0 * t9 * t10 * t12 + t1 * t2 * t6 * t8 * t10 * t12
-                - t1 * t2 * t6 * t9 * t13 - t1 * t2 * t7 * t11 * t12
-                - t1 * t3 * t6 * t11 * t12 - t1 * t3 * t7 * t8 * t10 * t12
-                + t1 * t3 * t7 * t9 * t13) + t116;
-    let t118 = t38 * t54;
-    let t119 = t42
-        * (t0 * t2 * t7 * t11 * t13 - t0 * t2 * t6 * t8 * t10 * t13
-            - t0 * t2 * t6 * t9 * t12 + t0 * t3 * t6 * t11 * t13
-            + t0 * t3 * t7 * t8 * t10 * t13 + t0 * t3 * t7 * t9 * t12 - t1 * t8 * t12
-            + t1 * t9 * t10 * t13)
-        + t46
-            * (t0 * t8 * t12 - t0 * t9 * t10 * t13 - t1 * t2 * t6 * t8 * t10 * t13
-                - t1 * t2 * t6 * t9 * t12 + t1 * t2 * t7 * t11 * t13
-                + t1 * t3 * t6 * t11 * t13 + t1 * t3 * t7 * t8 * t10 * t13
-                + t1 * t3 * t7 * t9 * t12) + t118;
-    let t120 = p.r6z + t89 + t90 + t91;
-    let t121 = t54 * t120 - t50 * t119;
-    let t122 = t50 * t117 - t53 * t120;
-    let t123 = t53 * t119 - t54 * t117;
-    let t124 = t116
-        + t33
-            * (t2 * t6 * t8 * t10 * t12 - t2 * t6 * t9 * t13 - t2 * t7 * t11 * t12
-                - t3 * t6 * t11 * t12 - t3 * t7 * t8 * t10 * t12 + t3 * t7 * t9 * t13)
-        + p.d3 * t51;
-    let t125 = t118
-        + t33
-            * (t2 * t7 * t11 * t13 - t2 * t6 * t8 * t10 * t13 - t2 * t6 * t9 * t12
-                + t3 * t6 * t11 * t13 + t3 * t7 * t8 * t10 * t13 + t3 * t7 * t9 * t12)
-        + p.d3 * t52;
-    let t126 = p.r6z + t91 + t98 + t99;
-    let t127 = t52 * t126 - t9 * t11 * t125;
-    let t128 = t9 * t11 * t124 - t51 * t126;
-    let t129 = t51 * t125 - t52 * t124;
-    let t130 = p.a3 * t11 * t12 - p.d4 * t8 * t10 * t12 + p.d4 * t9 * t13
-        - p.r6z * t8 * t12 + p.r6z * t9 * t10 * t13;
-    let t131 = p.d4 * t8 * t10 * t13 - p.a3 * t11 * t13 + p.d4 * t9 * t12
-        + p.r6z * t8 * t13 + p.r6z * t9 * t10 * t12;
-    let t132 = p.i6zz * t9 * t11;
-    let t133 = p.i6xx * t51 * t53;
-    let t134 = p.i6yy * t52 * t54;
-    let t135 = p.i6zz * t9 * t11 * t50;
-    let t136 = p.i6xx * t51 * t51;
-    let t137 = p.i6yy * t52 * t52;
-    let t138 = p.i6zz * t9 * t9 * t11 * t11;
-    let t139 = p.i6zz * t9 * t10 * t11;
-    let t140 = p.m2 * (-p.r2y * p.r2z * t2 - p.r2z * t3 * t55)
-        + p.m3 * (t60 * t66 + t62 * t65) + p.m4 * (t71 * t76 + t64 * t72 + t73 * t79)
-        - t82 + t83 + p.m5 * (t93 * t101 + t94 * t102 + t95 * t103) - t107 - t108 + t109
-        + p.m6 * (t121 * t127 + t122 * t128 + t123 * t129) + t133 + t134 + t135;
-    let t141 = p.m3 * (t62 * t67 - p.r3z * t60) - t82 + t83
-        + p.m4 * (t71 * t80 + p.a3 * t72 + t73 * t81) - t107 - t108 + t109
-        + p.m5 * (t93 * t104 + p.d4 * t9 * t94 + t95 * t105) + t133 + t134 + t135
-        + p.m6 * (t121 * t130 + t122 * t131 + t105 * t123);
-    let t142 = p.i4yy * t16 + p.i5xx * t11 * t48 + p.i5zz * t10 * t50
-        + p.m6 * (-p.r6z * t11 * t13 * t121 - p.r6z * t11 * t12 * t122)
-        + p.i6xx * t11 * t12 * t53 - p.i6yy * t11 * t13 * t54 + p.i6zz * t10 * t50;
-    let t143 = p.m6 * (p.r6z * t13 * t122 - p.r6z * t12 * t121) - p.i5yy * t49
-        - p.i6xx * t13 * t53 - p.i6yy * t12 * t54;
-    let t144 = p.i6zz * t2 * t6 * t10 - p.i6zz * t2 * t7 * t8 * t11
-        - p.i6zz * t3 * t6 * t8 * t11 - p.i6zz * t3 * t7 * t10;
-    let t145 = p.r3x * t16;
-    let t146 = p.r3z * t19;
-    let t147 = p.r4y * t19;
-    let t148 = p.r6z * t47;
-    let t149 = p.i1yy
-        + p.m2 * (p.r2z * p.r2z * t2 * t2 + p.r2z * p.r2z * t3 * t3 + t58 * t58)
-        + p.i2xx * t3 * t3 + p.i2yy * t2 * t2
-        + p.m3 * (t60 * t60 + t61 * t61 + t62 * t62) + p.i3xx * t22 * t22
-        + p.i3zz * t16 * t16 + p.m4 * (t71 * t71 + t72 * t72 + t73 * t73)
-        + p.i4xx * t34 * t34 + p.i4yy * t16 * t16 + p.i4zz * t37 * t37
-        + p.m5 * (t93 * t93 + t94 * t94 + t95 * t95) + p.i5xx * t48 * t48
-        + p.i5yy * t49 * t49 + p.i5zz * t50 * t50
-        + p.m6 * (t121 * t121 + t122 * t122 + t123 * t123) + p.i6xx * t53 * t53
-        + p.i6yy * t54 * t54 + p.i6zz * t50 * t50;
-    let t150 = 1.0 / t149;
-    let t151 = p.i2zz + p.i3yy + p.m2 * (p.r2y * p.r2y + t55 * t55)
-        + p.m3 * (t66 * t66 + t65 * t65) + p.m4 * (t76 * t76 + t64 * t64 + t79 * t79)
-        + t84 + t85 + p.m5 * (t101 * t101 + t102 * t102 + t103 * t103) + t110 + t111
-        + t112 + p.m6 * (t127 * t127 + t128 * t128 + t129 * t129) + t136 + t137 + t138
-        - t140 * t140 * t149 * t150 * t150;
-    let t152 = 1.0 / t151;
-    let t153 = p.i3yy + p.m3 * (t65 * t67 - p.r3z * t66) + t84 + t85
-        + p.m4 * (t76 * t80 + p.a3 * t64 + t79 * t81) + t110 + t111 + t112
-        + p.m5 * (t101 * t104 + p.d4 * t9 * t102 + t103 * t105) + t136 + t137 + t138
-        + p.m6 * (t127 * t130 + t128 * t131 + t105 * t129)
-        - t140 * t141 * t149 * t150 * t150;
-    let t154 = t114 - t113
-        + p.m6 * (-p.r6z * t11 * t13 * t127 - p.r6z * t11 * t12 * t128)
-        + p.i6xx * t11 * t12 * t51 - p.i6yy * t11 * t13 * t52 + t139
-        - t140 * t142 * t149 * t150 * t150;
-    let t155 = t106 + p.m6 * (p.r6z * t13 * t128 - p.r6z * t12 * t127)
-        - p.i6xx * t13 * t51 - p.i6yy * t12 * t52 - t140 * t143 * t149 * t150 * t150;
-    let t156 = t132 - t140 * t144 * t149 * t150 * t150;
-    let t157 = p.i3yy + p.m3 * (p.r3z * p.r3z + t67 * t67) + t84 + t85
-        + p.m4 * (t80 * t80 + p.a3 * p.a3 + t81 * t81) + t110 + t111 + t112
-        + p.m5 * (t104 * t104 + p.d4 * p.d4 * t9 * t9 + t115) + t136 + t137 + t138
-        + p.m6 * (t115 + t130 * t130 + t131 * t131) - t141 * t141 * t149 * t150 * t150
-        - t151 * t152 * t152 * t153 * t153;
-    let t158 = 1.0 / t157;
-    let t159 = t114 - t113 + t139 - p.d4 * p.m6 * p.r6z * t9 * t11
-        - p.m6 * p.r6z * p.r6z * t9 * t10 * t11 - p.i6xx * t8 * t11 * t12 * t13
-        - p.i6xx * t9 * t10 * t11 + p.i6xx * t9 * t10 * t11 * t13 * t13
-        + p.i6yy * t8 * t11 * t12 * t13 - p.i6yy * t9 * t10 * t11 * t13 * t13
-        - t141 * t142 * t149 * t150 * t150 - t151 * t152 * t152 * t153 * t154;
-    let t160 = t106 - p.a3 * p.m6 * p.r6z * t11 + p.d4 * p.m6 * p.r6z * t8 * t10
-        + p.m6 * p.r6z * p.r6z * t8 + p.i6xx * t8 * t13 * t13
-        + p.i6xx * t9 * t10 * t12 * t13 + p.i6yy * t8 - p.i6yy * t8 * t13 * t13
-        - p.i6yy * t9 * t10 * t12 * t13 - t141 * t143 * t149 * t150 * t150
-        - t151 * t152 * t152 * t153 * t155;
-    let t161 = t132 - t141 * t144 * t149 * t150 * t150
-        - t151 * t152 * t152 * t153 * t156;
-    let t162 = p.i4yy + p.i5zz + p.i6zz + p.i5xx * t11 * t11
-        + p.i6yy * t11 * t11 * t13 * t13 + p.m6 * p.r6z * p.r6z * t11 * t11
-        - p.i5zz * t11 * t11 + p.i6xx * t11 * t11 - p.i6xx * t11 * t11 * t13 * t13
-        - p.i6zz * t11 * t11 - t142 * t142 * t149 * t150 * t150
-        - t151 * t152 * t152 * t154 * t154 - t157 * t158 * t158 * t159 * t159;
-    let t163 = 1.0 / t162;
-    let t164 = p.i6yy * t11 * t12 * t13 - p.i6xx * t11 * t12 * t13
-        - t142 * t143 * t149 * t150 * t150 - t151 * t152 * t152 * t154 * t155
-        - t157 * t158 * t158 * t159 * t160;
-    let t165 = p.i6zz * t10 - t142 * t144 * t149 * t150 * t150
-        - t151 * t152 * t152 * t154 * t156 - t157 * t158 * t158 * t159 * t161;
-    let t166 = p.i5yy + p.i6yy + p.i6xx * t13 * t13 + p.m6 * p.r6z * p.r6z
-        - p.i6yy * t13 * t13 - t143 * t143 * t149 * t150 * t150
-        - t151 * t152 * t152 * t155 * t155 - t157 * t158 * t158 * t160 * t160
-        - t162 * t163 * t163 * t164 * t164;
-    let t167 = 1.0 / t166;
-    let t168 = -t143 * t144 * t149 * t150 * t150 - t151 * t152 * t152 * t155 * t156
-        - t157 * t158 * t158 * t160 * t161 - t162 * t163 * t163 * t164 * t165;
-    let t169 = 1.0
-        / (p.i6zz - t144 * t144 * t149 * t150 * t150 - t151 * t152 * t152 * t156 * t156
-            - t157 * t158 * t158 * t161 * t161 - t162 * t163 * t163 * t165 * t165
-            - t166 * t167 * t167 * t168 * t168);
-    let t170 = -t140 * t150;
-    let t171 = -t141 * t150 - t152 * t153 * t170;
-    let t172 = -t152 * t153;
-    let t173 = -t142 * t150 - t152 * t154 * t170 - t158 * t159 * t171;
-    let t174 = -t152 * t154 - t158 * t159 * t172;
-    let t175 = -t158 * t159;
-    let t176 = -t143 * t150 - t152 * t155 * t170 - t158 * t160 * t171
-        - t163 * t164 * t173;
-    let t177 = -t152 * t155 - t158 * t160 * t172 - t163 * t164 * t174;
-    let t178 = -t158 * t160 - t163 * t164 * t175;
-    let t179 = -t163 * t164;
-    let t180 = -t144 * t150 - t152 * t156 * t170 - t158 * t161 * t171
-        - t163 * t165 * t173 - t167 * t168 * t176;
-    let t181 = -t152 * t156 - t158 * t161 * t172 - t163 * t165 * t174
-        - t167 * t168 * t177;
-    let t182 = -t158 * t161 - t163 * t165 * t175 - t167 * t168 * t178;
-    let t183 = -t163 * t165 - t167 * t168 * t179;
-    let t184 = -t167 * t168;
-    let t185 = t152 * t170 + t158 * t171 * t172 + t163 * t173 * t174 + t167 * t176 * t177
-        + t169 * t180 * t181;
-    let t186 = t158 * t171 + t163 * t173 * t175 + t167 * t176 * t178
-        + t169 * t180 * t182;
-    let t187 = t163 * t173 + t167 * t176 * t179 + t169 * t180 * t183;
-    let t188 = t167 * t176 + t169 * t180 * t184;
-    let t189 = t169 * t180;
-    let t190 = t158 * t172 + t163 * t174 * t175 + t167 * t177 * t178
-        + t169 * t181 * t182;
-    let t191 = t163 * t174 + t167 * t177 * t179 + t169 * t181 * t183;
-    let t192 = t167 * t177 + t169 * t181 * t184;
-    let t193 = t169 * t181;
-    let t194 = t163 * t175 + t167 * t178 * t179 + t169 * t182 * t183;
-    let t195 = t167 * t178 + t169 * t182 * t184;
-    let t196 = t169 * t182;
-    let t197 = t167 * t179 + t169 * t183 * t184;
-    let t198 = t169 * t183;
-    let t199 = t169 * t184;
-    let t200 = q1 - x_ref[0];
-    let t201 = q2 - x_ref[1];
-    let t202 = q3 - x_ref[2];
-    let t203 = q4 - x_ref[3];
-    let t204 = q5 - x_ref[4];
-    let t205 = q6 - x_ref[5];
-    let t206 = dq1 - x_ref[6];
-    let t207 = dq2 - x_ref[7];
-    let t208 = dq3 - x_ref[8];
-    let t209 = dq4 - x_ref[9];
-    let t210 = dq5 - x_ref[10];
-    let t211 = dq6 - x_ref[11];
-    let t212 = s1_7 * t200 + s2_7 * t201 + s3_7 * t202 + s4_7 * t203 + s5_7 * t204
-        + s6_7 * t205 + s7_7 * t206 + s7_8 * t207 + s7_9 * t208 + s7_10 * t209
-        + s7_11 * t210 + s7_12 * t211;
-    let t213 = s1_8 * t200 + s2_8 * t201 + s3_8 * t202 + s4_8 * t203 + s5_8 * t204
-        + s6_8 * t205 + s7_8 * t206 + s8_8 * t207 + s8_9 * t208 + s8_10 * t209
-        + s8_11 * t210 + s8_12 * t211;
-    let t214 = s1_9 * t200 + s2_9 * t201 + s3_9 * t202 + s4_9 * t203 + s5_9 * t204
-        + s6_9 * t205 + s7_9 * t206 + s8_9 * t207 + s9_9 * t208 + s9_10 * t209
-        + s9_11 * t210 + s9_12 * t211;
-    let t215 = s1_10 * t200 + s2_10 * t201 + s3_10 * t202 + s4_10 * t203 + s5_10 * t204
-        + s6_10 * t205 + s7_10 * t206 + s8_10 * t207 + s9_10 * t208 + s10_10 * t209
-        + s10_11 * t210 + s10_12 * t211;
-    let t216 = s1_11 * t200 + s2_11 * t201 + s3_11 * t202 + s4_11 * t203 + s5_11 * t204
-        + s6_11 * t205 + s7_11 * t206 + s8_11 * t207 + s9_11 * t208 + s10_11 * t209
-        + s11_11 * t210 + s11_12 * t211;
-    let t217 = s1_12 * t200 + s2_12 * t201 + s3_12 * t202 + s4_12 * t203 + s5_12 * t204
-        + s6_12 * t205 + s7_12 * t206 + s8_12 * t207 + s9_12 * t208 + s10_12 * t209
-        + s11_12 * t210 + s12_12 * t211;
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = t0 * t3;
+    let t11 = t1 * t2;
+    let t12 = t10 + t11;
+    let t13 = t2 * t4 * t6;
+    let t14 = t3 * t7;
+    let t15 = t2 * t4 * t7;
+    let t16 = t3 * t6;
+    let t17 = -t15 - t16;
+    let t18 = t3 * t4 * t6;
+    let t19 = t2 * t7;
+    let t20 = t18 + t19;
+    let t21 = t3 * t4 * t7;
+    let t22 = t2 * t6;
+    let t23 = t22 - t21;
+    let t24 = p.r2y * p.r2y;
+    let t25 = p.a2 * t3;
+    let t26 = p.a3 + p.r3x;
+    let t27 = p.r3z * p.r3z;
+    let t28 = p.d3 * t5;
+    let t29 = p.a3 * t4;
+    let t30 = p.i6zz * t5 * t7;
+    let t31 = p.i6xx * t9 * t9;
+    let t32 = t9 * t9;
+    let t33 = p.a3 * p.m6 * p.r6z * t7;
+    let t34 = p.m6 * p.r6z * p.r6z;
+    let t35 = p.i6yy * t9 * t9;
+    let t36 = 1.0 - t32;
+    let t37 = p.i6xx * t36;
+    let t38 = p.i5xx - p.i5zz - p.i6zz + t34 + t35 + t37;
+    let t39 = t7 * t38;
+    let t40 = t7 * t7 * t38;
+    let t41 = 2.0 * t32 - 1.0;
+    let t42 = p.i6xx * t41;
+    let t43 = 1.0 - 2.0 * t32;
+    let t44 = p.i6yy * t43;
+    let t45 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t42 + t44;
+    let t46 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t40 + t42 + t44;
+    let t47 = p.i6yy - p.i6xx;
+    let t48 = t5 * (t5 * t46 + 2.0 * t4 * t6 * t8 * t9 * t47);
+    let t49 = p.i6xx * (t32 - 1.0);
+    let t50 = p.i5zz - p.i5xx + p.i6zz - t34 - t35 + t49;
+    let t51 = t7 * t50;
+    let t52 = p.a3 * p.m6 * p.r6z * t4;
+    let t53 = t7 * (t51 + t52);
+    let t54 = -p.m3 - p.m4 - p.m5 - p.m6;
+    let t55 = p.a3 * t54;
+    let t56 = p.m3 * p.r3x;
+    let t57 = p.a3 * (t55 - 2.0 * t56);
+    let t58 = p.m4 + p.m5 + p.m6;
+    let t59 = p.d4 * t58;
+    let t60 = p.m4 * p.r4y;
+    let t61 = p.m6 * p.r6z * t6;
+    let t62 = p.d4 * (t59 + 2.0 * t60 + 2.0 * t61);
+    let t63 = p.r3x * p.r3x;
+    let t64 = p.m3 * (t27 - t63);
+    let t65 = p.m4 * p.r4y * p.r4y;
+    let t66 = p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t34 + t35
+        + t37 + t48 + 2.0 * t53 + t57 + t62 + t64 + t65;
+    let t67 = t6 * t50;
+    let t68 = p.d4 * p.m6 * p.r6z;
+    let t69 = t67 - t68;
+    let t70 = p.i6xx - p.i6yy;
+    let t71 = p.m3 * p.r3z;
+    let t72 = t59 + t60 + t61 + t71;
+    let t73 = p.m3 * p.r3x * p.r3z;
+    let t74 = t7 * (t4 * t69 + t5 * t8 * t9 * t70) + p.a3 * t72 + t73;
+    let t75 = p.m6 * p.r6z * t4 * t7;
+    let t76 = t55 - t56 + t75;
+    let t77 = t5
+        * (t5
+            * (p.i4xx - p.i4zz + p.i5xx - p.i5yy + t7 * t7 * t50 + p.i6xx * t43
+                + p.i6yy * t41) + 2.0 * t4 * t6 * t8 * t9 * t70);
+    let t78 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
+    let t79 = p.d4 * (-p.m4 - p.m5 - p.m6);
+    let t80 = t2 * t76;
+    let t81 = p.m2 * p.r2x;
+    let t82 = p.r2x * p.r2x;
+    let t83 = t68 + t6 * t38;
+    let t84 = t4 * t83 + t5 * t8 * t9 * t47;
+    let t85 = t7 * t84;
+    let t86 = t79 - t60 - t61 - t71;
+    let t87 = t2 * t86;
+    let t88 = p.m2 * p.r2y;
+    let t89 = p.a3 * t86;
+    let t90 = t2 * (t56 - t75 + t78);
+    let t91 = p.a2 * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6);
+    let t92 = p.m6 * p.r6z * (t28 - t29);
+    let t93 = t5 * t6 * t8 * t9 * t70;
+    let t94 = t6 * t8 * t9 * t47 + t5 * (t4 * t46 - t33 + 2.0 * t93) + p.d3 * t76
+        + p.m3 * p.r3y * t26;
+    let t95 = p.m3 * p.r3y * p.r3z;
+    let t96 = t4 * t8 * t9 * t47;
+    let t97 = t7 * (t5 * t69 + t96);
+    let t98 = t4 * t7 * t38 - p.a3 * p.m6 * p.r6z;
+    let t99 = t3 * t76;
+    let t100 = t87 + t99;
+    let t101 = p.i6yy * t36;
+    let t102 = p.i5yy + t31 + p.m6 * p.r6z * (p.r6z + p.d4 * t6) + t101;
+    let t103 = t14 - t13;
+    let t104 = t0 * (-t18 - t19) + t1 * t103;
+    let t105 = t3 * t86;
+    let t106 = p.a3 * (2.0 * t56 - 2.0 * t75 + t78);
+    let t107 = p.m3 * (t27 + t63);
+    let t108 = t90 + t105;
+    let t109 = p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz
+        + t1
+            * (2.0 * t3
+                * (t0 * (t2 * t66 + 2.0 * t3 * t74 + p.a2 * t76)
+                    + t1
+                        * (t3
+                            * (p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz
+                                + p.i6zz - t34 - t35 + t49 - t65 + t77
+                                + 2.0 * t7 * (t39 - t52) + p.a3 * (2.0 * t56 + t78)
+                                + p.d4 * (t79 - 2.0 * t60 - 2.0 * t61) + p.m3 * (t63 - t27))
+                            + 2.0 * t2 * t74 + p.a2 * t72))
+                + t1
+                    * (p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx
+                        - p.i5zz - p.i6zz + t34 + t35 + t37 + t48 + 2.0 * t53 + t57 + t62
+                        + t64 + t65
+                        + p.a2
+                            * (2.0 * t80 + p.a2 * (-p.m2 - p.m3 - p.m4 - p.m5 - p.m6)
+                                - 2.0 * t81) + p.m2 * (t24 - t82))
+                + 2.0 * t0
+                    * (t85 - t73 + p.a2 * (t87 - t88) + t89 - p.m2 * p.r2x * p.r2y))
+        + t3 * (t3 * t66 + 2.0 * t2 * (t85 - t73 + t89) + 2.0 * p.a2 * t86)
+        + p.a2 * (2.0 * t81 + 2.0 * t90 + t91) + t7 * (t39 + 2.0 * t92)
+        + p.m3
+            * (t63 + p.a3 * (p.a3 + 2.0 * p.r3x) + p.d3 * (p.d3 - 2.0 * p.r3y)
+                + p.r3y * p.r3y) + p.a3 * p.a3 * t58 + p.d3 * p.d3 * t58
+        + p.m2 * (t82 + p.r2z * p.r2z);
+    let t110 = 1.0 / t109;
+    let t111 = (t1
+        * (t2 * t94 + t3 * (t7 * (t5 * t83 + t4 * t8 * t9 * t70) + p.d3 * t72 - t95)
+            + p.a2 * (p.d3 * t54 - p.m2 * p.r2z + p.m3 * p.r3y - p.m6 * p.r6z * t5 * t7)
+            - p.m2 * p.r2x * p.r2z)
+        + t0 * (t3 * t94 + t2 * (t95 + t97 + p.d3 * t86) - p.m2 * p.r2y * p.r2z)) * t110;
+    let t112 = (t5
+        * (t7 * (t0 * (t2 * t69 + t3 * t98) + t1 * (t2 * t98 + t3 * t83))
+            + t4 * (t0 * t3 * t45 + t1 * t2 * t45)
+            + 2.0 * t5 * t6 * t8 * t9 * (p.i6xx * t12 + p.i6yy * (-t10 - t11)))
+        + p.d3 * (t0 * t100 + t1 * (t80 + t3 * t72))
+        + t8 * t9
+            * (p.i6xx * (t0 * t17 + t1 * (t21 - t22))
+                + p.i6yy * (t1 * t23 + t0 * (t15 + t16)))
+        + p.m3 * p.r3y * (t0 * (t3 * t26 + p.r3z * t2) + t1 * (t2 * t26 - p.r3z * t3)))
+        * t110;
+    let t113 = (t7
+        * (t0 * (t3 * t84 + t2 * (t39 + t92) - p.a2 * p.m6 * p.r6z * t4)
+            + t1 * (t2 * t84 + t3 * (t51 + p.m6 * p.r6z * (t29 - t28))))
+        + t0 * t2 * (p.i4yy + p.i5zz + p.i6zz) + t1 * t3 * (-p.i4yy - p.i5zz - p.i6zz))
+        * t110;
+    let t114 = (t5
+        * (t0 * (t3 * t102 + p.m6 * p.r6z * t6 * (-p.a2 - p.a3 * t2))
+            + t1 * (t2 * t102 + p.a3 * p.m6 * p.r6z * t3 * t6))
+        + t8 * t9 * (p.i6xx * t104 + p.i6yy * (t1 * (t13 - t14) + t0 * t20))
+        + p.d3 * p.m6 * p.r6z * (t1 * t20 + t0 * t103)) * t110;
+    let t115 = p.i6zz * (t1 * t17 + t0 * t23) * t110;
+    let t116 = p.i2zz + p.i3yy + p.i4zz + p.i5yy + t31 + t34 + t62 + t65 + t77 + t101
+        + p.a2 * (2.0 * t81 + 2.0 * t90 + t91 + 2.0 * t105) + t106 + p.m2 * (t24 + t82)
+        + t107 - t109 * t111 * t111;
+    let t117 = 1.0 / t116;
+    let t118 = t117
+        * (p.i3yy + p.i4zz + p.i5yy + t31 + t34 + t62 + t65 + t77 + t101 + t106 + t107
+            + p.a2 * t108 - t109 * t111 * t112);
+    let t119 = t117
+        * (t7 * (t96 + t5 * (t67 + p.m6 * p.r6z * (t25 - p.d4))) - t109 * t111 * t113);
+    let t120 = t117
+        * (t93 + t4 * (p.i5yy + t31 + t101 + p.m6 * p.r6z * (p.r6z + t6 * (p.d4 - t25)))
+            + p.m6 * p.r6z * t7 * (-p.a3 - p.a2 * t2) - t109 * t111 * t114);
+    let t121 = t117 * (t30 - t109 * t111 * t115);
+    let t122 = p.i3yy + p.i4zz + p.i5yy + t31 + t34 + t62 + t65 + t77 + t101 + t106
+        + t107 - t109 * t112 * t112 - t116 * t118 * t118;
+    let t123 = 1.0 / t122;
+    let t124 = t123 * (t97 - t109 * t112 * t113 - t116 * t118 * t119);
+    let t125 = t123 * (t93 - t33 + t4 * t102 - t109 * t112 * t114 - t116 * t118 * t120);
+    let t126 = t123 * (t30 - t109 * t112 * t115 - t116 * t118 * t121);
+    let t127 = p.i4yy + p.i5zz + p.i6zz + t40 - t109 * t113 * t113 - t116 * t119 * t119
+        - t122 * t124 * t124;
+    let t128 = 1.0 / t127;
+    let t129 = t128
+        * (t7 * t8 * t9 * t47 - t109 * t113 * t114 - t116 * t119 * t120
+            - t122 * t124 * t125);
+    let t130 = t128
+        * (p.i6zz * t6 - t109 * t113 * t115 - t116 * t119 * t121 - t122 * t124 * t126);
+    let t131 = p.i5yy + t31 + t34 + t101 - t109 * t114 * t114 - t116 * t120 * t120
+        - t122 * t125 * t125 - t127 * t129 * t129;
+    let t132 = 1.0 / t131;
+    let t133 = t132
+        * (-t109 * t114 * t115 - t116 * t120 * t121 - t122 * t125 * t126
+            - t127 * t129 * t130);
+    let t134 = q1 - x_ref[0];
+    let t135 = q2 - x_ref[1];
+    let t136 = q3 - x_ref[2];
+    let t137 = q4 - x_ref[3];
+    let t138 = q5 - x_ref[4];
+    let t139 = q6 - x_ref[5];
+    let t140 = dq1 - x_ref[6];
+    let t141 = dq2 - x_ref[7];
+    let t142 = dq3 - x_ref[8];
+    let t143 = dq4 - x_ref[9];
+    let t144 = dq5 - x_ref[10];
+    let t145 = dq6 - x_ref[11];
+    let t146 = s1_7 * t134 + s2_7 * t135 + s3_7 * t136 + s4_7 * t137 + s5_7 * t138
+        + s6_7 * t139 + s7_7 * t140 + s7_8 * t141 + s7_9 * t142 + s7_10 * t143
+        + s7_11 * t144 + s7_12 * t145;
+    let t147 = s1_8 * t134 + s2_8 * t135 + s3_8 * t136 + s4_8 * t137 + s5_8 * t138
+        + s6_8 * t139 + s7_8 * t140 + s8_8 * t141 + s8_9 * t142 + s8_10 * t143
+        + s8_11 * t144 + s8_12 * t145 - t111 * t146;
+    let t148 = s1_9 * t134 + s2_9 * t135 + s3_9 * t136 + s4_9 * t137 + s5_9 * t138
+        + s6_9 * t139 + s7_9 * t140 + s8_9 * t141 + s9_9 * t142 + s9_10 * t143
+        + s9_11 * t144 + s9_12 * t145 - t112 * t146 - t118 * t147;
+    let t149 = s1_10 * t134 + s2_10 * t135 + s3_10 * t136 + s4_10 * t137 + s5_10 * t138
+        + s6_10 * t139 + s7_10 * t140 + s8_10 * t141 + s9_10 * t142 + s10_10 * t143
+        + s10_11 * t144 + s10_12 * t145 - t113 * t146 - t119 * t147 - t124 * t148;
+    let t150 = s1_11 * t134 + s2_11 * t135 + s3_11 * t136 + s4_11 * t137 + s5_11 * t138
+        + s6_11 * t139 + s7_11 * t140 + s8_11 * t141 + s9_11 * t142 + s10_11 * t143
+        + s11_11 * t144 + s11_12 * t145 - t114 * t146 - t120 * t147 - t125 * t148
+        - t129 * t149;
+    let t151 = (1.0
+        / (p.i6zz - t109 * t115 * t115 - t116 * t121 * t121 - t122 * t126 * t126
+            - t127 * t130 * t130 - t131 * t133 * t133))
+        * (s1_12 * t134 + s2_12 * t135 + s3_12 * t136 + s4_12 * t137 + s5_12 * t138
+            + s6_12 * t139 + s7_12 * t140 + s8_12 * t141 + s9_12 * t142 + s10_12 * t143
+            + s11_12 * t144 + s12_12 * t145 - t115 * t146 - t121 * t147 - t126 * t148
+            - t130 * t149 - t133 * t150);
+    let t152 = t132 * t150 - t133 * t151;
+    let t153 = t128 * t149 - t129 * t152 - t130 * t151;
+    let t154 = t123 * t148 - t124 * t153 - t125 * t152 - t126 * t151;
+    let t155 = t117 * t147 - t118 * t154 - t119 * t153 - t120 * t152 - t121 * t151;
     [
         -(1.0 / p.r_weight[0])
-            * ((t150 + t152 * t170 * t170 + t158 * t171 * t171 + t163 * t173 * t173
-                + t167 * t176 * t176 + t169 * t180 * t180) * t212 + t185 * t213
-                + t186 * t214 + t187 * t215 + t188 * t216 + t189 * t217),
-        p.g * p.m2 * (t4 - t56 + t57) + p.g * p.m3 * (t4 + t20 - t21 + t145 + t146)
-            + p.g * p.m4 * (t4 + t20 - t21 - t31 - t32 + t147) + p.g * p.m5 * t33
-            + p.g * p.m6 * (t4 + t20 - t21 - t31 - t32 + t148)
-            - (1.0 / p.r_weight[1])
-                * (t185 * t212
-                    + (t152 + t158 * t172 * t172 + t163 * t174 * t174
-                        + t167 * t177 * t177 + t169 * t181 * t181) * t213 + t190 * t214
-                    + t191 * t215 + t192 * t216 + t193 * t217),
-        p.g * p.m3 * (t20 - t21 + t145 + t146)
-            + p.g * p.m4 * (t20 - t21 - t31 - t32 + t147)
-            + p.g * p.m5 * (t20 - t21 - t31 - t32)
-            + p.g * p.m6 * (t20 - t21 - t31 - t32 + t148)
-            - (1.0 / p.r_weight[2])
-                * (t186 * t212 + t190 * t213
-                    + (t158 + t163 * t175 * t175 + t167 * t178 * t178
-                        + t169 * t182 * t182) * t214 + t194 * t215 + t195 * t216
-                    + t196 * t217),
-        p.g * p.m6 * p.r6z * t2 * t7 * t9 * t11 + p.g * p.m6 * p.r6z * t3 * t6 * t9 * t11
-            - (1.0 / p.r_weight[3])
-                * (t187 * t212 + t191 * t213 + t194 * t214
-                    + (t163 + t167 * t179 * t179 + t169 * t183 * t183) * t215
-                    + t197 * t216 + t198 * t217),
-        p.g * p.m6 * p.r6z * t3 * t7 * t11 - p.g * p.m6 * p.r6z * t2 * t6 * t11
-            - p.g * p.m6 * p.r6z * t2 * t7 * t8 * t10
-            - p.g * p.m6 * p.r6z * t3 * t6 * t8 * t10
-            - (1.0 / p.r_weight[4])
-                * (t188 * t212 + t192 * t213 + t195 * t214 + t197 * t215
-                    + (t167 + t169 * t184 * t184) * t216 + t199 * t217),
-        -(1.0 / p.r_weight[5])
-            * (t189 * t212 + t193 * t213 + t196 * t214 + t198 * t215 + t199 * t216
-                + t169 * t217),
+            * (t110 * t146 - t111 * t155 - t112 * t154 - t113 * t153 - t114 * t152
+                - t115 * t151),
+        p.g * (t0 * (t81 + t90 + t91 + t105) + t1 * (t87 - t88 + t99))
+            - (1.0 / p.r_weight[1]) * t155,
+        p.g * (t1 * t100 + t0 * t108) - (1.0 / p.r_weight[2]) * t154,
+        p.g * p.m6 * p.r6z * t5 * t7 * t12 - (1.0 / p.r_weight[3]) * t153,
+        p.g * p.m6 * p.r6z * t104 - (1.0 / p.r_weight[4]) * t152,
+        -(1.0 / p.r_weight[5]) * t151,
     ]
 }
 /// Packs a symmetric matrix as its row-major upper triangle (S11, S12, …, the order of eq. 32).

@@ -60,20 +60,17 @@ impl Default for Params {
 /// M(q) of eq. 1 (symmetric positive definite, Property 1), derived from the kinematics: Σₖ mₖ Jvₖᵀ Jvₖ + Jωₖᵀ Iₖ Jωₖ with the Jacobians of link k in its own frame.
 pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let q2 = q[1];
-    let t0 = q2.cos();
-    let t1 = p.a2 * p.a2 * p.m2;
-    let t2 = p.a2 * p.a2 * p.m3;
-    let t3 = p.a1 * p.a2 * p.m2 * t0;
-    let t4 = p.a1 * p.a2 * p.m3 * t0;
-    let t5 = p.i2zz + p.i3zz + 0.25 * t1 + t2 + 0.5 * t3 + t4;
+    let t0 = p.a2 * p.a2 * (p.m2 + 4.0 * p.m3);
+    let t1 = p.a1 * p.a2 * q2.cos() * (p.m2 + 2.0 * p.m3);
+    let t2 = p.i2zz + p.i3zz + 0.25 * t0 + 0.5 * t1;
     [
         [
-            p.i1zz + p.i2zz + p.i3zz + 0.25 * p.a1 * p.a1 * p.m1 + 0.25 * t1 + t2 + t3
-                + 2.0 * t4 + p.a1 * p.a1 * p.m2 + p.a1 * p.a1 * p.m3,
-            t5,
+            p.i1zz + p.i2zz + p.i3zz + 0.25 * t0 + t1
+                + 0.25 * p.a1 * p.a1 * (p.m1 + 4.0 * p.m2 + 4.0 * p.m3),
+            t2,
             0.0,
         ],
-        [t5, p.i2zz + p.i3zz + 0.25 * t1 + t2, 0.0],
+        [t2, p.i2zz + p.i3zz + 0.25 * t0, 0.0],
         [0.0, 0.0, p.m3],
     ]
 }
@@ -87,11 +84,10 @@ pub fn coriolis_matrix(
     let dq1 = dq[0];
     let dq2 = dq[1];
     let t0 = q2.sin();
-    let t1 = p.a1 * p.a2 * p.m2 * t0;
-    let t2 = p.a1 * p.a2 * p.m3 * t0;
-    let t3 = -0.5 * t1 - t2;
-    let t4 = dq2 * t3;
-    [[t4, t4 + dq1 * t3, 0.0], [dq1 * (0.5 * t1 + t2), 0.0, 0.0], [0.0, 0.0, 0.0]]
+    let t1 = p.m2 + 2.0 * p.m3;
+    let t2 = dq2 * p.a1 * p.a2 * t0 * t1;
+    let t3 = dq1 * p.a1 * p.a2 * t0 * t1;
+    [[-0.5 * t2, -0.5 * t2 - 0.5 * t3, 0.0], [0.5 * t3, 0.0, 0.0], [0.0, 0.0, 0.0]]
 }
 /// G(q) of eq. 1, derived from the kinematics: G = ∂V/∂q with V = −Σₖ mₖ gᵀ p_cₖ (world-frame centres of mass).
 pub fn gravity(p: &Params, _q: &[f64; DOF]) -> [f64; DOF] {
@@ -105,40 +101,38 @@ pub fn state_matrices(
     let q2 = x[1];
     let dq1 = x[3];
     let dq2 = x[4];
-    let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = p.a2 * p.a2 * p.m2;
-    let t3 = p.a2 * p.a2 * p.m3;
-    let t4 = p.a1 * p.a2 * p.m2 * t0;
-    let t5 = p.a1 * p.a2 * p.m3 * t0;
-    let t6 = p.i2zz + p.i3zz + 0.25 * t2 + t3 + 0.5 * t4 + t5;
-    let t7 = p.a1 * p.a2 * p.m2 * t1;
-    let t8 = p.a1 * p.a2 * p.m3 * t1;
-    let t9 = -0.5 * t7 - t8;
-    let t10 = dq2 * t9 + dq1 * t9;
-    let t11 = 0.5 * t7 + t8;
-    let t12 = p.i1zz + p.i2zz + p.i3zz + 0.25 * p.a1 * p.a1 * p.m1 + 0.25 * t2 + t3 + t4
-        + 2.0 * t5 + p.a1 * p.a1 * p.m2 + p.a1 * p.a1 * p.m3;
-    let t13 = 1.0 / t12;
-    let t14 = 1.0 / (p.i2zz + p.i3zz + 0.25 * t2 + t3 - t6 * t6 * t12 * t13 * t13);
-    let t15 = -t6 * t13;
-    let t16 = t13 + t14 * t15 * t15;
-    let t17 = t14 * t15;
+    let t0 = q2.sin();
+    let t1 = p.m2 + 2.0 * p.m3;
+    let t2 = p.a2 * p.a2 * (p.m2 + 4.0 * p.m3);
+    let t3 = p.a1 * p.a2 * q2.cos() * t1;
+    let t4 = dq2 * p.a1 * p.a2 * t0 * t1;
+    let t5 = dq1 * p.a1 * p.a2 * t0 * t1;
+    let t6 = p.i1zz + p.i2zz + p.i3zz + 0.25 * t2 + t3
+        + 0.25 * p.a1 * p.a1 * (p.m1 + 4.0 * p.m2 + 4.0 * p.m3);
+    let t7 = 1.0 / t6;
+    let t8 = (p.i2zz + p.i3zz + 0.25 * t2 + 0.5 * t3) * t7;
+    let t9 = 1.0 / (p.i2zz + p.i3zz + 0.25 * t2 - t6 * t8 * t8);
+    let t10 = -t8;
+    let t11 = t9 * t10;
+    let t12 = -0.5 * t4;
+    let t13 = t9 * (0.5 * t5 - t8 * t12);
+    let t14 = -0.5 * t4 - 0.5 * t5;
+    let t15 = t9 * (-t8 * t14);
     (
         [
             [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-            [0.0, 0.0, 0.0, -dq2 * t9 * t16 - dq1 * t11 * t17, -t10 * t16, 0.0],
-            [0.0, 0.0, 0.0, -dq2 * t9 * t17 - dq1 * t11 * t14, -t10 * t17, 0.0],
+            [0.0, 0.0, 0.0, -(t7 * t12 - t8 * t13), -(t7 * t14 - t8 * t15), 0.0],
+            [0.0, 0.0, 0.0, -t13, -t15, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         ],
         [
             [0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0],
-            [t16, t17, 0.0],
-            [t17, t14, 0.0],
+            [t7 + t9 * t10 * t10, t11, 0.0],
+            [t11, t9, 0.0],
             [0.0, 0.0, 1.0 / p.m3],
         ],
     )
@@ -149,32 +143,19 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let dq1 = x[3];
     let dq2 = x[4];
     let dq3 = x[5];
-    let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = p.a2 * p.a2 * p.m2;
-    let t3 = p.a2 * p.a2 * p.m3;
-    let t4 = p.a1 * p.a2 * p.m2 * t0;
-    let t5 = p.a1 * p.a2 * p.m3 * t0;
-    let t6 = p.i2zz + p.i3zz + 0.25 * t2 + t3 + 0.5 * t4 + t5;
-    let t7 = p.a1 * p.a2 * p.m2 * t1;
-    let t8 = p.a1 * p.a2 * p.m3 * t1;
-    let t9 = -0.5 * t7 - t8;
-    let t10 = p.i1zz + p.i2zz + p.i3zz + 0.25 * p.a1 * p.a1 * p.m1 + 0.25 * t2 + t3 + t4
-        + 2.0 * t5 + p.a1 * p.a1 * p.m2 + p.a1 * p.a1 * p.m3;
-    let t11 = 1.0 / t10;
-    let t12 = 1.0 / (p.i2zz + p.i3zz + 0.25 * t2 + t3 - t6 * t6 * t10 * t11 * t11);
-    let t13 = -t6 * t11;
-    let t14 = t12 * t13;
-    let t15 = u[0] - dq1 * dq2 * t9 - dq2 * (dq2 * t9 + dq1 * t9);
-    let t16 = u[1] - dq1 * dq1 * (0.5 * t7 + t8);
-    [
-        dq1,
-        dq2,
-        dq3,
-        (t11 + t12 * t13 * t13) * t15 + t14 * t16,
-        t14 * t15 + t12 * t16,
-        (1.0 / p.m3) * (p.g * p.m3 + u[2]),
-    ]
+    let t0 = q2.sin();
+    let t1 = p.m2 + 2.0 * p.m3;
+    let t2 = p.a2 * p.a2 * (p.m2 + 4.0 * p.m3);
+    let t3 = p.a1 * p.a2 * q2.cos() * t1;
+    let t4 = p.i1zz + p.i2zz + p.i3zz + 0.25 * t2 + t3
+        + 0.25 * p.a1 * p.a1 * (p.m1 + 4.0 * p.m2 + 4.0 * p.m3);
+    let t5 = 1.0 / t4;
+    let t6 = (p.i2zz + p.i3zz + 0.25 * t2 + 0.5 * t3) * t5;
+    let t7 = u[0] + 0.5 * dq1 * dq2 * p.a1 * p.a2 * t0 * t1
+        - dq2 * (-0.5 * dq2 * p.a1 * p.a2 * t0 * t1 - 0.5 * dq1 * p.a1 * p.a2 * t0 * t1);
+    let t8 = (1.0 / (p.i2zz + p.i3zz + 0.25 * t2 - t4 * t6 * t6))
+        * (u[1] - 0.5 * dq1 * dq1 * p.a1 * p.a2 * t0 * t1 - t6 * t7);
+    [dq1, dq2, dq3, t5 * t7 - t6 * t8, t8, (1.0 / p.m3) * (p.g * p.m3 + u[2])]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
 ///
@@ -204,73 +185,72 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let s55 = s[18];
     let s56 = s[19];
     let s66 = s[20];
-    let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = p.a2 * p.a2 * p.m2;
-    let t3 = p.a2 * p.a2 * p.m3;
-    let t4 = p.a1 * p.a2 * p.m2 * t0;
-    let t5 = p.a1 * p.a2 * p.m3 * t0;
-    let t6 = p.i2zz + p.i3zz + 0.25 * t2 + t3 + 0.5 * t4 + t5;
-    let t7 = p.a1 * p.a2 * p.m2 * t1;
-    let t8 = p.a1 * p.a2 * p.m3 * t1;
-    let t9 = -0.5 * t7 - t8;
-    let t10 = dq2 * t9 + dq1 * t9;
-    let t11 = 0.5 * t7 + t8;
-    let t12 = p.i1zz + p.i2zz + p.i3zz + 0.25 * p.a1 * p.a1 * p.m1 + 0.25 * t2 + t3 + t4
-        + 2.0 * t5 + p.a1 * p.a1 * p.m2 + p.a1 * p.a1 * p.m3;
-    let t13 = 1.0 / t12;
-    let t14 = 1.0 / (p.i2zz + p.i3zz + 0.25 * t2 + t3 - t6 * t6 * t12 * t13 * t13);
-    let t15 = 1.0 / p.m3;
-    let t16 = -t6 * t13;
-    let t17 = t13 + t14 * t16 * t16;
-    let t18 = t14 * t16;
-    let t19 = 1.0 / p.r_weight[0];
-    let t20 = 1.0 / p.r_weight[1];
-    let t21 = -dq2 * t9 * t17 - dq1 * t11 * t18;
-    let t22 = -t10 * t17;
-    let t23 = -dq2 * t9 * t18 - dq1 * t11 * t14;
-    let t24 = -t10 * t18;
-    let t25 = t17 * t17 * t19 + t18 * t18 * t20;
-    let t26 = t17 * t18 * t19 + t14 * t18 * t20;
-    let t27 = t18 * t18 * t19 + t14 * t14 * t20;
-    let t28 = t15 * t15 * (1.0 / p.r_weight[2]);
+    let t0 = q2.sin();
+    let t1 = p.m2 + 2.0 * p.m3;
+    let t2 = p.a2 * p.a2 * (p.m2 + 4.0 * p.m3);
+    let t3 = p.a1 * p.a2 * q2.cos() * t1;
+    let t4 = dq2 * p.a1 * p.a2 * t0 * t1;
+    let t5 = dq1 * p.a1 * p.a2 * t0 * t1;
+    let t6 = p.i1zz + p.i2zz + p.i3zz + 0.25 * t2 + t3
+        + 0.25 * p.a1 * p.a1 * (p.m1 + 4.0 * p.m2 + 4.0 * p.m3);
+    let t7 = 1.0 / t6;
+    let t8 = (p.i2zz + p.i3zz + 0.25 * t2 + 0.5 * t3) * t7;
+    let t9 = 1.0 / (p.i2zz + p.i3zz + 0.25 * t2 - t6 * t8 * t8);
+    let t10 = 1.0 / p.m3;
+    let t11 = -t8;
+    let t12 = t7 + t9 * t11 * t11;
+    let t13 = t9 * t11;
+    let t14 = 1.0 / p.r_weight[0];
+    let t15 = 1.0 / p.r_weight[1];
+    let t16 = -0.5 * t4;
+    let t17 = t9 * (0.5 * t5 - t8 * t16);
+    let t18 = -0.5 * t4 - 0.5 * t5;
+    let t19 = t9 * (-t8 * t18);
+    let t20 = -(t7 * t16 - t8 * t17);
+    let t21 = -(t7 * t18 - t8 * t19);
+    let t22 = -t17;
+    let t23 = -t19;
+    let t24 = t12 * t12 * t14 + t13 * t13 * t15;
+    let t25 = t12 * t13 * t14 + t9 * t13 * t15;
+    let t26 = t13 * t13 * t14 + t9 * t9 * t15;
+    let t27 = t10 * t10 * (1.0 / p.r_weight[2]);
+    let t28 = s24 * t24 + s25 * t25;
     let t29 = s24 * t25 + s25 * t26;
-    let t30 = s24 * t26 + s25 * t27;
+    let t30 = s34 * t24 + s35 * t25;
     let t31 = s34 * t25 + s35 * t26;
-    let t32 = s34 * t26 + s35 * t27;
-    let t33 = s45 * t26;
-    let t34 = s44 * t25 + t33;
-    let t35 = s44 * t26 + s45 * t27;
-    let t36 = s45 * t25 + s55 * t26;
-    let t37 = t33 + s55 * t27;
+    let t32 = s45 * t25;
+    let t33 = s44 * t24 + t32;
+    let t34 = s44 * t25 + s45 * t26;
+    let t35 = s45 * t24 + s55 * t25;
+    let t36 = t32 + s55 * t26;
+    let t37 = s46 * t24 + s56 * t25;
     let t38 = s46 * t25 + s56 * t26;
-    let t39 = s46 * t26 + s56 * t27;
     [
-        s14 * (s14 * t25 + s15 * t26) - p.q_weight[0] + s15 * (s14 * t26 + s15 * t27)
-            + s16 * s16 * t28,
-        s14 * t29 + s15 * t30 + s16 * s26 * t28,
-        s14 * t31 + s15 * t32 + s16 * s36 * t28,
-        s14 * t34 - s11 - s14 * t21 - s15 * t23 + s15 * t35 + s16 * s46 * t28,
-        s14 * t36 - s12 - s14 * t22 - s15 * t24 + s15 * t37 + s16 * s56 * t28,
-        s14 * t38 - s13 + s15 * t39 + s16 * s66 * t28,
-        s24 * t29 - p.q_weight[1] + s25 * t30 + s26 * s26 * t28,
-        s24 * t31 + s25 * t32 + s26 * s36 * t28,
-        s24 * t34 - s12 - s24 * t21 - s25 * t23 + s25 * t35 + s26 * s46 * t28,
-        s24 * t36 - s22 - s24 * t22 - s25 * t24 + s25 * t37 + s26 * s56 * t28,
-        s24 * t38 - s23 + s25 * t39 + s26 * s66 * t28,
-        s34 * t31 - p.q_weight[2] + s35 * t32 + s36 * s36 * t28,
-        s34 * t34 - s13 - s34 * t21 - s35 * t23 + s35 * t35 + s36 * s46 * t28,
-        s34 * t36 - s23 - s34 * t22 - s35 * t24 + s35 * t37 + s36 * s56 * t28,
-        s34 * t38 - s33 + s35 * t39 + s36 * s66 * t28,
-        s44 * t34 - 2.0 * s14 - p.q_weight[3] - 2.0 * s44 * t21 - 2.0 * s45 * t23
-            + s45 * t35 + s46 * s46 * t28,
-        s44 * t36 - s15 - s24 - s44 * t22 - s45 * t24 - s45 * t21 - s55 * t23 + s45 * t37
-            + s46 * s56 * t28,
-        s44 * t38 - s16 - s34 - s46 * t21 - s56 * t23 + s45 * t39 + s46 * s66 * t28,
-        s45 * t36 - 2.0 * s25 - p.q_weight[4] - 2.0 * s45 * t22 - 2.0 * s55 * t24
-            + s55 * t37 + s56 * s56 * t28,
-        s45 * t38 - s26 - s35 - s46 * t22 - s56 * t24 + s55 * t39 + s56 * s66 * t28,
-        s46 * t38 - 2.0 * s36 - p.q_weight[5] + s56 * t39 + s66 * s66 * t28,
+        s14 * (s14 * t24 + s15 * t25) - p.q_weight[0] + s15 * (s14 * t25 + s15 * t26)
+            + s16 * s16 * t27,
+        s14 * t28 + s15 * t29 + s16 * s26 * t27,
+        s14 * t30 + s15 * t31 + s16 * s36 * t27,
+        s14 * t33 - s11 - s14 * t20 - s15 * t22 + s15 * t34 + s16 * s46 * t27,
+        s14 * t35 - s12 - s14 * t21 - s15 * t23 + s15 * t36 + s16 * s56 * t27,
+        s14 * t37 - s13 + s15 * t38 + s16 * s66 * t27,
+        s24 * t28 - p.q_weight[1] + s25 * t29 + s26 * s26 * t27,
+        s24 * t30 + s25 * t31 + s26 * s36 * t27,
+        s24 * t33 - s12 - s24 * t20 - s25 * t22 + s25 * t34 + s26 * s46 * t27,
+        s24 * t35 - s22 - s24 * t21 - s25 * t23 + s25 * t36 + s26 * s56 * t27,
+        s24 * t37 - s23 + s25 * t38 + s26 * s66 * t27,
+        s34 * t30 - p.q_weight[2] + s35 * t31 + s36 * s36 * t27,
+        s34 * t33 - s13 - s34 * t20 - s35 * t22 + s35 * t34 + s36 * s46 * t27,
+        s34 * t35 - s23 - s34 * t21 - s35 * t23 + s35 * t36 + s36 * s56 * t27,
+        s34 * t37 - s33 + s35 * t38 + s36 * s66 * t27,
+        s44 * t33 - 2.0 * s14 - p.q_weight[3] - 2.0 * s44 * t20 - 2.0 * s45 * t22
+            + s45 * t34 + s46 * s46 * t27,
+        s44 * t35 - s15 - s24 - s44 * t21 - s45 * t23 - s45 * t20 - s55 * t22 + s45 * t36
+            + s46 * s56 * t27,
+        s44 * t37 - s16 - s34 - s46 * t20 - s56 * t22 + s45 * t38 + s46 * s66 * t27,
+        s45 * t35 - 2.0 * s25 - p.q_weight[4] - 2.0 * s45 * t21 - 2.0 * s55 * t23
+            + s55 * t36 + s56 * s56 * t27,
+        s45 * t37 - s26 - s35 - s46 * t21 - s56 * t23 + s55 * t38 + s56 * s66 * t27,
+        s46 * t37 - 2.0 * s36 - p.q_weight[5] + s56 * t38 + s66 * s66 * t27,
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -301,32 +281,28 @@ pub fn control(
     let s55 = s[18];
     let s56 = s[19];
     let s66 = s[20];
-    let t0 = q2.cos();
-    let t1 = p.a2 * p.a2 * p.m2;
-    let t2 = p.a2 * p.a2 * p.m3;
-    let t3 = p.a1 * p.a2 * p.m2 * t0;
-    let t4 = p.a1 * p.a2 * p.m3 * t0;
-    let t5 = p.i2zz + p.i3zz + 0.25 * t1 + t2 + 0.5 * t3 + t4;
-    let t6 = p.i1zz + p.i2zz + p.i3zz + 0.25 * p.a1 * p.a1 * p.m1 + 0.25 * t1 + t2 + t3
-        + 2.0 * t4 + p.a1 * p.a1 * p.m2 + p.a1 * p.a1 * p.m3;
-    let t7 = 1.0 / t6;
-    let t8 = 1.0 / (p.i2zz + p.i3zz + 0.25 * t1 + t2 - t5 * t5 * t6 * t7 * t7);
-    let t9 = -t5 * t7;
-    let t10 = t8 * t9;
-    let t11 = q1 - x_ref[0];
-    let t12 = q2 - x_ref[1];
-    let t13 = q3 - x_ref[2];
-    let t14 = dq1 - x_ref[3];
-    let t15 = dq2 - x_ref[4];
-    let t16 = dq3 - x_ref[5];
-    let t17 = s14 * t11 + s24 * t12 + s34 * t13 + s44 * t14 + s45 * t15 + s46 * t16;
-    let t18 = s15 * t11 + s25 * t12 + s35 * t13 + s45 * t14 + s55 * t15 + s56 * t16;
+    let t0 = p.a2 * p.a2 * (p.m2 + 4.0 * p.m3);
+    let t1 = p.a1 * p.a2 * q2.cos() * (p.m2 + 2.0 * p.m3);
+    let t2 = p.i1zz + p.i2zz + p.i3zz + 0.25 * t0 + t1
+        + 0.25 * p.a1 * p.a1 * (p.m1 + 4.0 * p.m2 + 4.0 * p.m3);
+    let t3 = 1.0 / t2;
+    let t4 = (p.i2zz + p.i3zz + 0.25 * t0 + 0.5 * t1) * t3;
+    let t5 = q1 - x_ref[0];
+    let t6 = q2 - x_ref[1];
+    let t7 = q3 - x_ref[2];
+    let t8 = dq1 - x_ref[3];
+    let t9 = dq2 - x_ref[4];
+    let t10 = dq3 - x_ref[5];
+    let t11 = s14 * t5 + s24 * t6 + s34 * t7 + s44 * t8 + s45 * t9 + s46 * t10;
+    let t12 = (1.0 / (p.i2zz + p.i3zz + 0.25 * t0 - t2 * t4 * t4))
+        * (s15 * t5 + s25 * t6 + s35 * t7 + s45 * t8 + s55 * t9 + s56 * t10 - t4 * t11);
     [
-        -(1.0 / p.r_weight[0]) * ((t7 + t8 * t9 * t9) * t17 + t10 * t18),
-        -(1.0 / p.r_weight[1]) * (t10 * t17 + t8 * t18),
+        -(1.0 / p.r_weight[0]) * (t3 * t11 - t4 * t12),
+        -(1.0 / p.r_weight[1]) * t12,
         -p.g * p.m3
-            - (1.0 / p.m3) * (1.0 / p.r_weight[2])
-                * (s16 * t11 + s26 * t12 + s36 * t13 + s46 * t14 + s56 * t15 + s66 * t16),
+            - (1.0 / p.r_weight[2])
+                * ((1.0 / p.m3)
+                    * (s16 * t5 + s26 * t6 + s36 * t7 + s46 * t8 + s56 * t9 + s66 * t10)),
     ]
 }
 /// ∂Ṡ/∂s of `riccati_rhs`, row k = packed Ṡ entry, column l = packed S entry.
@@ -357,85 +333,84 @@ pub fn riccati_jacobian_s(
     let s55 = s[18];
     let s56 = s[19];
     let s66 = s[20];
-    let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = p.a2 * p.a2 * p.m2;
-    let t3 = p.a2 * p.a2 * p.m3;
-    let t4 = p.a1 * p.a2 * p.m2 * t0;
-    let t5 = p.a1 * p.a2 * p.m3 * t0;
-    let t6 = p.i2zz + p.i3zz + 0.25 * t2 + t3 + 0.5 * t4 + t5;
-    let t7 = p.a1 * p.a2 * p.m2 * t1;
-    let t8 = p.a1 * p.a2 * p.m3 * t1;
-    let t9 = -0.5 * t7 - t8;
-    let t10 = dq2 * t9 + dq1 * t9;
-    let t11 = 0.5 * t7 + t8;
-    let t12 = p.i1zz + p.i2zz + p.i3zz + 0.25 * p.a1 * p.a1 * p.m1 + 0.25 * t2 + t3 + t4
-        + 2.0 * t5 + p.a1 * p.a1 * p.m2 + p.a1 * p.a1 * p.m3;
-    let t13 = 1.0 / t12;
-    let t14 = 1.0 / (p.i2zz + p.i3zz + 0.25 * t2 + t3 - t6 * t6 * t12 * t13 * t13);
-    let t15 = 1.0 / p.m3;
-    let t16 = -t6 * t13;
-    let t17 = t13 + t14 * t16 * t16;
-    let t18 = t14 * t16;
-    let t19 = 1.0 / p.r_weight[0];
-    let t20 = 1.0 / p.r_weight[1];
-    let t21 = -dq2 * t9 * t17 - dq1 * t11 * t18;
-    let t22 = -t10 * t17;
-    let t23 = -dq2 * t9 * t18 - dq1 * t11 * t14;
-    let t24 = -t10 * t18;
-    let t25 = t17 * t17 * t19 + t18 * t18 * t20;
-    let t26 = t17 * t18 * t19 + t14 * t18 * t20;
-    let t27 = t18 * t18 * t19 + t14 * t14 * t20;
-    let t28 = t15 * t15 * (1.0 / p.r_weight[2]);
-    let t29 = s14 * t25;
-    let t30 = s15 * t26;
-    let t31 = t29 + t30;
-    let t32 = s14 * t26;
-    let t33 = s15 * t27;
-    let t34 = t32 + t33;
-    let t35 = s16 * t28;
-    let t36 = s24 * t25;
-    let t37 = s25 * t26;
-    let t38 = t36 + t37;
-    let t39 = s24 * t26;
-    let t40 = s25 * t27;
-    let t41 = t39 + t40;
-    let t42 = s26 * t28;
-    let t43 = s34 * t25;
-    let t44 = s35 * t26;
-    let t45 = t43 + t44;
-    let t46 = s34 * t26;
-    let t47 = s35 * t27;
-    let t48 = t46 + t47;
-    let t49 = s36 * t28;
-    let t50 = s44 * t25;
-    let t51 = s45 * t26;
-    let t52 = s44 * t26;
-    let t53 = s45 * t27;
-    let t54 = s46 * t28;
-    let t55 = s45 * t25;
+    let t0 = q2.sin();
+    let t1 = p.m2 + 2.0 * p.m3;
+    let t2 = p.a2 * p.a2 * (p.m2 + 4.0 * p.m3);
+    let t3 = p.a1 * p.a2 * q2.cos() * t1;
+    let t4 = dq2 * p.a1 * p.a2 * t0 * t1;
+    let t5 = dq1 * p.a1 * p.a2 * t0 * t1;
+    let t6 = p.i1zz + p.i2zz + p.i3zz + 0.25 * t2 + t3
+        + 0.25 * p.a1 * p.a1 * (p.m1 + 4.0 * p.m2 + 4.0 * p.m3);
+    let t7 = 1.0 / t6;
+    let t8 = (p.i2zz + p.i3zz + 0.25 * t2 + 0.5 * t3) * t7;
+    let t9 = 1.0 / (p.i2zz + p.i3zz + 0.25 * t2 - t6 * t8 * t8);
+    let t10 = 1.0 / p.m3;
+    let t11 = -t8;
+    let t12 = t7 + t9 * t11 * t11;
+    let t13 = t9 * t11;
+    let t14 = 1.0 / p.r_weight[0];
+    let t15 = 1.0 / p.r_weight[1];
+    let t16 = -0.5 * t4;
+    let t17 = t9 * (0.5 * t5 - t8 * t16);
+    let t18 = -0.5 * t4 - 0.5 * t5;
+    let t19 = t9 * (-t8 * t18);
+    let t20 = -(t7 * t16 - t8 * t17);
+    let t21 = -(t7 * t18 - t8 * t19);
+    let t22 = -t17;
+    let t23 = -t19;
+    let t24 = t12 * t12 * t14 + t13 * t13 * t15;
+    let t25 = t12 * t13 * t14 + t9 * t13 * t15;
+    let t26 = t13 * t13 * t14 + t9 * t9 * t15;
+    let t27 = t10 * t10 * (1.0 / p.r_weight[2]);
+    let t28 = s14 * t24;
+    let t29 = s15 * t25;
+    let t30 = t28 + t29;
+    let t31 = s14 * t25;
+    let t32 = s15 * t26;
+    let t33 = t31 + t32;
+    let t34 = s16 * t27;
+    let t35 = s24 * t24;
+    let t36 = s25 * t25;
+    let t37 = t35 + t36;
+    let t38 = s24 * t25;
+    let t39 = s25 * t26;
+    let t40 = t38 + t39;
+    let t41 = s26 * t27;
+    let t42 = s34 * t24;
+    let t43 = s35 * t25;
+    let t44 = t42 + t43;
+    let t45 = s34 * t25;
+    let t46 = s35 * t26;
+    let t47 = t45 + t46;
+    let t48 = s36 * t27;
+    let t49 = s44 * t24;
+    let t50 = s45 * t25;
+    let t51 = s44 * t25;
+    let t52 = s45 * t26;
+    let t53 = s46 * t27;
+    let t54 = s45 * t24;
+    let t55 = s55 * t25;
     let t56 = s55 * t26;
-    let t57 = s55 * t27;
-    let t58 = s56 * t28;
-    let t59 = s46 * t25;
-    let t60 = s56 * t26;
-    let t61 = t59 + t60;
-    let t62 = s46 * t26;
-    let t63 = s56 * t27;
-    let t64 = t62 + t63;
-    let t65 = s66 * t28;
-    let t66 = t50 - t21 + t51;
-    let t67 = t52 - t23 + t53;
-    let t68 = t55 - t22 + t56;
-    let t69 = t51 - t24 + t57;
+    let t57 = s56 * t27;
+    let t58 = s46 * t24;
+    let t59 = s56 * t25;
+    let t60 = t58 + t59;
+    let t61 = s46 * t25;
+    let t62 = s56 * t26;
+    let t63 = t61 + t62;
+    let t64 = s66 * t27;
+    let t65 = t49 - t20 + t50;
+    let t66 = t51 - t22 + t52;
+    let t67 = t54 - t21 + t55;
+    let t68 = t50 - t23 + t56;
     [
         [
             0.0,
             0.0,
             0.0,
-            2.0 * t29 + 2.0 * t30,
-            2.0 * t32 + 2.0 * t33,
-            2.0 * t35,
+            2.0 * t28 + 2.0 * t29,
+            2.0 * t31 + 2.0 * t32,
+            2.0 * t34,
             0.0,
             0.0,
             0.0,
@@ -456,14 +431,14 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             0.0,
-            t38,
+            t37,
+            t40,
             t41,
-            t42,
             0.0,
             0.0,
-            t31,
+            t30,
+            t33,
             t34,
-            t35,
             0.0,
             0.0,
             0.0,
@@ -479,18 +454,18 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             0.0,
-            t45,
+            t44,
+            t47,
             t48,
-            t49,
             0.0,
             0.0,
             0.0,
             0.0,
             0.0,
             0.0,
-            t31,
+            t30,
+            t33,
             t34,
-            t35,
             0.0,
             0.0,
             0.0,
@@ -502,55 +477,9 @@ pub fn riccati_jacobian_s(
             -1.0,
             0.0,
             0.0,
-            t66,
-            t67,
-            t54,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            t31,
-            t34,
-            t35,
-            0.0,
-            0.0,
-            0.0,
-        ],
-        [
-            0.0,
-            -1.0,
-            0.0,
-            t68,
-            t69,
-            t58,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            t31,
-            0.0,
-            t34,
-            t35,
-            0.0,
-        ],
-        [
-            0.0,
-            0.0,
-            -1.0,
-            t61,
-            t64,
             t65,
+            t66,
+            t53,
             0.0,
             0.0,
             0.0,
@@ -560,55 +489,9 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             0.0,
-            0.0,
-            0.0,
-            t31,
-            0.0,
+            t30,
+            t33,
             t34,
-            t35,
-        ],
-        [
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            2.0 * t36 + 2.0 * t37,
-            2.0 * t39 + 2.0 * t40,
-            2.0 * t42,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-        ],
-        [
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            t45,
-            t48,
-            t49,
-            0.0,
-            t38,
-            t41,
-            t42,
-            0.0,
-            0.0,
-            0.0,
             0.0,
             0.0,
             0.0,
@@ -617,87 +500,87 @@ pub fn riccati_jacobian_s(
             0.0,
             -1.0,
             0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            t66,
             t67,
-            t54,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            t38,
-            t41,
-            t42,
-            0.0,
-            0.0,
-            0.0,
-        ],
-        [
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            -1.0,
-            0.0,
             t68,
-            t69,
-            t58,
+            t57,
             0.0,
             0.0,
             0.0,
             0.0,
             0.0,
-            t38,
             0.0,
-            t41,
-            t42,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            t30,
+            0.0,
+            t33,
+            t34,
             0.0,
         ],
         [
             0.0,
             0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
             -1.0,
-            t61,
+            t60,
+            t63,
             t64,
-            t65,
             0.0,
             0.0,
             0.0,
             0.0,
             0.0,
             0.0,
-            t38,
             0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            t30,
+            0.0,
+            t33,
+            t34,
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            2.0 * t35 + 2.0 * t36,
+            2.0 * t38 + 2.0 * t39,
+            2.0 * t41,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            t44,
+            t47,
+            t48,
+            0.0,
+            t37,
+            t40,
             t41,
-            t42,
-        ],
-        [
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            2.0 * t43 + 2.0 * t44,
-            2.0 * t46 + 2.0 * t47,
-            2.0 * t49,
             0.0,
             0.0,
             0.0,
@@ -706,7 +589,6 @@ pub fn riccati_jacobian_s(
             0.0,
         ],
         [
-            0.0,
             0.0,
             -1.0,
             0.0,
@@ -715,40 +597,133 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             0.0,
-            0.0,
-            0.0,
-            0.0,
+            t65,
             t66,
+            t53,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            t37,
+            t40,
+            t41,
+            0.0,
+            0.0,
+            0.0,
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            -1.0,
+            0.0,
             t67,
-            t54,
-            t45,
-            t48,
-            t49,
-            0.0,
-            0.0,
-            0.0,
-        ],
-        [
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            -1.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
             t68,
-            t69,
-            t58,
+            t57,
             0.0,
-            t45,
             0.0,
+            0.0,
+            0.0,
+            0.0,
+            t37,
+            0.0,
+            t40,
+            t41,
+            0.0,
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            -1.0,
+            t60,
+            t63,
+            t64,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            t37,
+            0.0,
+            t40,
+            t41,
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            2.0 * t42 + 2.0 * t43,
+            2.0 * t45 + 2.0 * t46,
+            2.0 * t48,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ],
+        [
+            0.0,
+            0.0,
+            -1.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            t65,
+            t66,
+            t53,
+            t44,
+            t47,
             t48,
-            t49,
+            0.0,
+            0.0,
+            0.0,
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            -1.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            t67,
+            t68,
+            t57,
+            0.0,
+            t44,
+            0.0,
+            t47,
+            t48,
             0.0,
         ],
         [
@@ -764,15 +739,15 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             -1.0,
-            t61,
+            t60,
+            t63,
             t64,
-            t65,
             0.0,
             0.0,
-            t45,
+            t44,
             0.0,
+            t47,
             t48,
-            t49,
         ],
         [
             0.0,
@@ -790,9 +765,9 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             0.0,
-            2.0 * t50 - 2.0 * t21 + 2.0 * t51,
-            2.0 * t52 - 2.0 * t23 + 2.0 * t53,
-            2.0 * t54,
+            2.0 * t49 - 2.0 * t20 + 2.0 * t50,
+            2.0 * t51 - 2.0 * t22 + 2.0 * t52,
+            2.0 * t53,
             0.0,
             0.0,
             0.0,
@@ -813,11 +788,11 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             0.0,
-            t68,
-            t50 - t21 - t24 + 2.0 * t51 + t57,
-            t58,
             t67,
-            t54,
+            t49 - t20 - t23 + 2.0 * t50 + t56,
+            t57,
+            t66,
+            t53,
             0.0,
         ],
         [
@@ -836,12 +811,12 @@ pub fn riccati_jacobian_s(
             -1.0,
             0.0,
             0.0,
-            t61,
-            t64,
-            t50 - t21 + t51 + t65,
+            t60,
+            t63,
+            t49 - t20 + t50 + t64,
             0.0,
-            t67,
-            t54,
+            t66,
+            t53,
         ],
         [
             0.0,
@@ -860,10 +835,10 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             0.0,
-            2.0 * t55 - 2.0 * t22 + 2.0 * t56,
+            2.0 * t54 - 2.0 * t21 + 2.0 * t55,
             0.0,
-            2.0 * t51 - 2.0 * t24 + 2.0 * t57,
-            2.0 * t58,
+            2.0 * t50 - 2.0 * t23 + 2.0 * t56,
+            2.0 * t57,
             0.0,
         ],
         [
@@ -883,11 +858,11 @@ pub fn riccati_jacobian_s(
             -1.0,
             0.0,
             0.0,
-            t61,
-            t68,
-            t64,
-            t51 - t24 + t57 + t65,
-            t58,
+            t60,
+            t67,
+            t63,
+            t50 - t23 + t56 + t64,
+            t57,
         ],
         [
             0.0,
@@ -907,10 +882,10 @@ pub fn riccati_jacobian_s(
             -2.0,
             0.0,
             0.0,
-            2.0 * t59 + 2.0 * t60,
+            2.0 * t58 + 2.0 * t59,
             0.0,
-            2.0 * t62 + 2.0 * t63,
-            2.0 * t65,
+            2.0 * t61 + 2.0 * t62,
+            2.0 * t64,
         ],
     ]
 }
@@ -936,145 +911,153 @@ pub fn riccati_jacobian_x(
     let s56 = s[19];
     let t0 = q2.cos();
     let t1 = q2.sin();
-    let t2 = p.a2 * p.a2 * p.m2;
-    let t3 = p.a2 * p.a2 * p.m3;
-    let t4 = p.a1 * p.a2 * p.m2 * t0;
-    let t5 = p.a1 * p.a2 * p.m3 * t0;
-    let t6 = p.i2zz + p.i3zz + 0.25 * t2 + t3 + 0.5 * t4 + t5;
-    let t7 = p.a1 * p.a2 * p.m2 * t1;
-    let t8 = p.a1 * p.a2 * p.m3 * t1;
-    let t9 = -0.5 * t7 - t8;
-    let t10 = dq2 * t9 + dq1 * t9;
-    let t11 = 0.5 * t7 + t8;
-    let t12 = p.i1zz + p.i2zz + p.i3zz + 0.25 * p.a1 * p.a1 * p.m1 + 0.25 * t2 + t3 + t4
-        + 2.0 * t5 + p.a1 * p.a1 * p.m2 + p.a1 * p.a1 * p.m3;
+    let t2 = p.m2 + 2.0 * p.m3;
+    let t3 = p.a2 * p.a2 * (p.m2 + 4.0 * p.m3);
+    let t4 = p.a1 * p.a2 * t0 * t2;
+    let t5 = p.i2zz + p.i3zz + 0.25 * t3 + 0.5 * t4;
+    let t6 = p.a1 * p.a2 * t1 * t2;
+    let t7 = dq2 * p.a1 * p.a2 * t1 * t2;
+    let t8 = dq1 * p.a1 * p.a2 * t1 * t2;
+    let t9 = p.i1zz + p.i2zz + p.i3zz + 0.25 * t3 + t4
+        + 0.25 * p.a1 * p.a1 * (p.m1 + 4.0 * p.m2 + 4.0 * p.m3);
+    let t10 = 1.0 / t9;
+    let t11 = t5 * t10;
+    let t12 = p.i2zz + p.i3zz + 0.25 * t3 - t9 * t11 * t11;
     let t13 = 1.0 / t12;
-    let t14 = p.i2zz + p.i3zz + 0.25 * t2 + t3 - t6 * t6 * t12 * t13 * t13;
-    let t15 = 1.0 / t14;
-    let t16 = -t6 * t13;
-    let t17 = t13 + t15 * t16 * t16;
-    let t18 = t15 * t16;
-    let t19 = 1.0 / p.r_weight[0];
-    let t20 = 1.0 / p.r_weight[1];
-    let t21 = -t7 - 2.0 * t8;
-    let t22 = -t21 / (t12 * t12);
-    let t23 = -(-2.0 * t6 * t9 * t12 * t13 * t13 - t6 * t6 * t13 * t13 * t21
-        - 2.0 * t6 * t6 * t12 * t13 * t22) / (t14 * t14);
-    let t24 = -t9 * t13 - t6 * t22;
-    let t25 = t22 + t16 * t16 * t23 + 2.0 * t15 * t16 * t24;
-    let t26 = t16 * t23 + t15 * t24;
-    let t27 = 2.0 * t17 * t19 * t25 + 2.0 * t18 * t20 * t26;
-    let t28 = t18 * t19 * t25 + t17 * t19 * t26 + t18 * t20 * t23 + t15 * t20 * t26;
-    let t29 = 2.0 * t18 * t19 * t26 + 2.0 * t15 * t20 * t23;
-    let t30 = s24 * t27 + s25 * t28;
-    let t31 = s24 * t28 + s25 * t29;
-    let t32 = s34 * t27 + s35 * t28;
-    let t33 = s34 * t28 + s35 * t29;
-    let t34 = -0.5 * t4 - t5;
-    let t35 = 0.5 * t4 + t5;
-    let t36 = -dq2 * t17 * t34 - dq2 * t9 * t25 - dq1 * t18 * t35 - dq1 * t11 * t26;
-    let t37 = -dq2 * t18 * t34 - dq2 * t9 * t26 - dq1 * t15 * t35 - dq1 * t11 * t23;
-    let t38 = s45 * t28;
-    let t39 = s44 * t27 + t38;
-    let t40 = s44 * t28 + s45 * t29;
-    let t41 = -t11 * t18;
-    let t42 = -t11 * t15;
-    let t43 = -t9 * t17;
-    let t44 = -t9 * t18;
-    let t45 = -s14 * t43 - s15 * t44;
-    let t46 = dq2 * t34 + dq1 * t34;
-    let t47 = -t17 * t46 - t10 * t25;
-    let t48 = -t18 * t46 - t10 * t26;
-    let t49 = s45 * t27 + s55 * t28;
-    let t50 = t38 + s55 * t29;
-    let t51 = s46 * t27 + s56 * t28;
-    let t52 = s46 * t28 + s56 * t29;
-    let t53 = -s24 * t43 - s25 * t44;
-    let t54 = -s34 * t43 - s35 * t44;
-    let t55 = s44 * t43;
-    let t56 = s45 * t44;
-    let t57 = s45 * t43;
-    let t58 = s55 * t44;
-    let t59 = -s46 * t43 - s56 * t44;
-    let t60 = -2.0 * t57 - 2.0 * t58;
+    let t14 = -t11;
+    let t15 = t10 + t13 * t14 * t14;
+    let t16 = t13 * t14;
+    let t17 = 1.0 / p.r_weight[0];
+    let t18 = 1.0 / p.r_weight[1];
+    let t19 = -0.5 * t7;
+    let t20 = 0.5 * t8 - t11 * t19;
+    let t21 = -0.5 * t7 - 0.5 * t8;
+    let t22 = -t11 * t21;
+    let t23 = -t6;
+    let t24 = -t23 / (t9 * t9);
+    let t25 = t5 * t24 - 0.5 * p.a1 * p.a2 * t1 * t2 * t10;
+    let t26 = -(-t11 * t11 * t23 - 2.0 * t9 * t11 * t25) / (t12 * t12);
+    let t27 = -t25;
+    let t28 = t24 + t14 * t14 * t26 + 2.0 * t13 * t14 * t27;
+    let t29 = t14 * t26 + t13 * t27;
+    let t30 = 2.0 * t15 * t17 * t28 + 2.0 * t16 * t18 * t29;
+    let t31 = t16 * t17 * t28 + t15 * t17 * t29 + t16 * t18 * t26 + t13 * t18 * t29;
+    let t32 = 2.0 * t16 * t17 * t29 + 2.0 * t13 * t18 * t26;
+    let t33 = s24 * t30 + s25 * t31;
+    let t34 = s24 * t31 + s25 * t32;
+    let t35 = s34 * t30 + s35 * t31;
+    let t36 = s34 * t31 + s35 * t32;
+    let t37 = dq2 * p.a1 * p.a2 * t0 * t2;
+    let t38 = -0.5 * t37;
+    let t39 = dq1 * p.a1 * p.a2 * t0 * t2;
+    let t40 = t20 * t26 + t13 * (0.5 * t39 - t19 * t25 - t11 * t38);
+    let t41 = -(t19 * t24 + t10 * t38 - (t13 * t20) * t25 - t11 * t40);
+    let t42 = -t40;
+    let t43 = s45 * t31;
+    let t44 = s44 * t30 + t43;
+    let t45 = s44 * t31 + s45 * t32;
+    let t46 = t13 * (0.5 * t6);
+    let t47 = -(-t11 * t46);
+    let t48 = -t46;
+    let t49 = -0.5 * t6;
+    let t50 = t13 * (-t11 * t49);
+    let t51 = -(t10 * t49 - t11 * t50);
+    let t52 = -t50;
+    let t53 = -s14 * t51 - s15 * t52;
+    let t54 = -0.5 * t37 - 0.5 * t39;
+    let t55 = t22 * t26 + t13 * (-t21 * t25 - t11 * t54);
+    let t56 = -(t21 * t24 + t10 * t54 - (t13 * t22) * t25 - t11 * t55);
+    let t57 = -t55;
+    let t58 = s45 * t30 + s55 * t31;
+    let t59 = t43 + s55 * t32;
+    let t60 = s46 * t30 + s56 * t31;
+    let t61 = s46 * t31 + s56 * t32;
+    let t62 = -s24 * t51 - s25 * t52;
+    let t63 = -s34 * t51 - s35 * t52;
+    let t64 = s44 * t51;
+    let t65 = s45 * t52;
+    let t66 = s45 * t51;
+    let t67 = s55 * t52;
+    let t68 = -s46 * t51 - s56 * t52;
+    let t69 = -2.0 * t66 - 2.0 * t67;
     [
         [
             0.0,
-            s14 * (s14 * t27 + s15 * t28) + s15 * (s14 * t28 + s15 * t29),
+            s14 * (s14 * t30 + s15 * t31) + s15 * (s14 * t31 + s15 * t32),
             0.0,
             0.0,
             0.0,
             0.0,
         ],
-        [0.0, s14 * t30 + s15 * t31, 0.0, 0.0, 0.0, 0.0],
-        [0.0, s14 * t32 + s15 * t33, 0.0, 0.0, 0.0, 0.0],
+        [0.0, s14 * t33 + s15 * t34, 0.0, 0.0, 0.0, 0.0],
+        [0.0, s14 * t35 + s15 * t36, 0.0, 0.0, 0.0, 0.0],
         [
             0.0,
-            s14 * t39 - s14 * t36 - s15 * t37 + s15 * t40,
+            s14 * t44 - s14 * t41 - s15 * t42 + s15 * t45,
             0.0,
-            -s14 * t41 - s15 * t42,
-            t45,
-            0.0,
-        ],
-        [0.0, s14 * t49 - s14 * t47 - s15 * t48 + s15 * t50, 0.0, t45, t45, 0.0],
-        [0.0, s14 * t51 + s15 * t52, 0.0, 0.0, 0.0, 0.0],
-        [0.0, s24 * t30 + s25 * t31, 0.0, 0.0, 0.0, 0.0],
-        [0.0, s24 * t32 + s25 * t33, 0.0, 0.0, 0.0, 0.0],
-        [
-            0.0,
-            s24 * t39 - s24 * t36 - s25 * t37 + s25 * t40,
-            0.0,
-            -s24 * t41 - s25 * t42,
+            -s14 * t47 - s15 * t48,
             t53,
             0.0,
         ],
-        [0.0, s24 * t49 - s24 * t47 - s25 * t48 + s25 * t50, 0.0, t53, t53, 0.0],
-        [0.0, s24 * t51 + s25 * t52, 0.0, 0.0, 0.0, 0.0],
-        [0.0, s34 * t32 + s35 * t33, 0.0, 0.0, 0.0, 0.0],
+        [0.0, s14 * t58 - s14 * t56 - s15 * t57 + s15 * t59, 0.0, t53, t53, 0.0],
+        [0.0, s14 * t60 + s15 * t61, 0.0, 0.0, 0.0, 0.0],
+        [0.0, s24 * t33 + s25 * t34, 0.0, 0.0, 0.0, 0.0],
+        [0.0, s24 * t35 + s25 * t36, 0.0, 0.0, 0.0, 0.0],
         [
             0.0,
-            s34 * t39 - s34 * t36 - s35 * t37 + s35 * t40,
+            s24 * t44 - s24 * t41 - s25 * t42 + s25 * t45,
             0.0,
-            -s34 * t41 - s35 * t42,
-            t54,
+            -s24 * t47 - s25 * t48,
+            t62,
             0.0,
         ],
-        [0.0, s34 * t49 - s34 * t47 - s35 * t48 + s35 * t50, 0.0, t54, t54, 0.0],
-        [0.0, s34 * t51 + s35 * t52, 0.0, 0.0, 0.0, 0.0],
+        [0.0, s24 * t58 - s24 * t56 - s25 * t57 + s25 * t59, 0.0, t62, t62, 0.0],
+        [0.0, s24 * t60 + s25 * t61, 0.0, 0.0, 0.0, 0.0],
+        [0.0, s34 * t35 + s35 * t36, 0.0, 0.0, 0.0, 0.0],
         [
             0.0,
-            s44 * t39 - 2.0 * s44 * t36 - 2.0 * s45 * t37 + s45 * t40,
+            s34 * t44 - s34 * t41 - s35 * t42 + s35 * t45,
             0.0,
-            -2.0 * s44 * t41 - 2.0 * s45 * t42,
-            -2.0 * t55 - 2.0 * t56,
+            -s34 * t47 - s35 * t48,
+            t63,
             0.0,
         ],
+        [0.0, s34 * t58 - s34 * t56 - s35 * t57 + s35 * t59, 0.0, t63, t63, 0.0],
+        [0.0, s34 * t60 + s35 * t61, 0.0, 0.0, 0.0, 0.0],
         [
             0.0,
-            s44 * t49 - s44 * t47 - s45 * t48 - s45 * t36 - s55 * t37 + s45 * t50,
+            s44 * t44 - 2.0 * s44 * t41 - 2.0 * s45 * t42 + s45 * t45,
             0.0,
-            -t55 - t56 - s45 * t41 - s55 * t42,
-            -t55 - t56 - t57 - t58,
-            0.0,
-        ],
-        [
-            0.0,
-            s44 * t51 - s46 * t36 - s56 * t37 + s45 * t52,
-            0.0,
-            -s46 * t41 - s56 * t42,
-            t59,
+            -2.0 * s44 * t47 - 2.0 * s45 * t48,
+            -2.0 * t64 - 2.0 * t65,
             0.0,
         ],
         [
             0.0,
-            s45 * t49 - 2.0 * s45 * t47 - 2.0 * s55 * t48 + s55 * t50,
+            s44 * t58 - s44 * t56 - s45 * t57 - s45 * t41 - s55 * t42 + s45 * t59,
             0.0,
-            t60,
-            t60,
+            -t64 - t65 - s45 * t47 - s55 * t48,
+            -t64 - t65 - t66 - t67,
             0.0,
         ],
-        [0.0, s45 * t51 - s46 * t47 - s56 * t48 + s55 * t52, 0.0, t59, t59, 0.0],
-        [0.0, s46 * t51 + s56 * t52, 0.0, 0.0, 0.0, 0.0],
+        [
+            0.0,
+            s44 * t60 - s46 * t41 - s56 * t42 + s45 * t61,
+            0.0,
+            -s46 * t47 - s56 * t48,
+            t68,
+            0.0,
+        ],
+        [
+            0.0,
+            s45 * t58 - 2.0 * s45 * t56 - 2.0 * s55 * t57 + s55 * t59,
+            0.0,
+            t69,
+            t69,
+            0.0,
+        ],
+        [0.0, s45 * t60 - s46 * t56 - s56 * t57 + s55 * t61, 0.0, t68, t68, 0.0],
+        [0.0, s46 * t60 + s56 * t61, 0.0, 0.0, 0.0, 0.0],
     ]
 }
 /// (∂ẋ/∂x, ∂ẋ/∂u) of `dynamics` (eq. 6).
@@ -1088,37 +1071,33 @@ pub fn dynamics_jacobian(
     let dq2 = x[4];
     let t0 = q2.cos();
     let t1 = q2.sin();
-    let t2 = p.a2 * p.a2 * p.m2;
-    let t3 = p.a2 * p.a2 * p.m3;
-    let t4 = p.a1 * p.a2 * p.m2 * t0;
-    let t5 = p.a1 * p.a2 * p.m3 * t0;
-    let t6 = p.i2zz + p.i3zz + 0.25 * t2 + t3 + 0.5 * t4 + t5;
-    let t7 = p.a1 * p.a2 * p.m2 * t1;
-    let t8 = p.a1 * p.a2 * p.m3 * t1;
-    let t9 = -0.5 * t7 - t8;
-    let t10 = dq2 * t9;
-    let t11 = dq1 * t9;
-    let t12 = 0.5 * t7 + t8;
-    let t13 = p.i1zz + p.i2zz + p.i3zz + 0.25 * p.a1 * p.a1 * p.m1 + 0.25 * t2 + t3 + t4
-        + 2.0 * t5 + p.a1 * p.a1 * p.m2 + p.a1 * p.a1 * p.m3;
-    let t14 = 1.0 / t13;
-    let t15 = p.i2zz + p.i3zz + 0.25 * t2 + t3 - t6 * t6 * t13 * t14 * t14;
-    let t16 = 1.0 / t15;
-    let t17 = -t6 * t14;
-    let t18 = t14 + t16 * t17 * t17;
-    let t19 = t16 * t17;
-    let t20 = u[0] - dq1 * dq2 * t9 - dq2 * (t10 + t11);
-    let t21 = u[1] - dq1 * dq1 * t12;
-    let t22 = -t7 - 2.0 * t8;
-    let t23 = -t22 / (t13 * t13);
-    let t24 = -(-2.0 * t6 * t9 * t13 * t14 * t14 - t6 * t6 * t14 * t14 * t22
-        - 2.0 * t6 * t6 * t13 * t14 * t23) / (t15 * t15);
-    let t25 = -t9 * t14 - t6 * t23;
-    let t26 = t17 * t24 + t16 * t25;
-    let t27 = -0.5 * t4 - t5;
-    let t28 = 0.5 * t4 + t5;
-    let t29 = -dq1 * dq2 * t27 - dq2 * (dq2 * t27 + dq1 * t27);
-    let t30 = -2.0 * t10 - 2.0 * t11;
+    let t2 = p.m2 + 2.0 * p.m3;
+    let t3 = p.a2 * p.a2 * (p.m2 + 4.0 * p.m3);
+    let t4 = p.a1 * p.a2 * t0 * t2;
+    let t5 = p.i2zz + p.i3zz + 0.25 * t3 + 0.5 * t4;
+    let t6 = dq2 * p.a1 * p.a2 * t1 * t2;
+    let t7 = dq1 * p.a1 * p.a2 * t1 * t2;
+    let t8 = p.i1zz + p.i2zz + p.i3zz + 0.25 * t3 + t4
+        + 0.25 * p.a1 * p.a1 * (p.m1 + 4.0 * p.m2 + 4.0 * p.m3);
+    let t9 = 1.0 / t8;
+    let t10 = t5 * t9;
+    let t11 = p.i2zz + p.i3zz + 0.25 * t3 - t8 * t10 * t10;
+    let t12 = 1.0 / t11;
+    let t13 = t12 * (-t10);
+    let t14 = u[0] + 0.5 * dq1 * dq2 * p.a1 * p.a2 * t1 * t2
+        - dq2 * (-0.5 * t6 - 0.5 * t7);
+    let t15 = u[1] - 0.5 * dq1 * dq1 * p.a1 * p.a2 * t1 * t2 - t10 * t14;
+    let t16 = -p.a1 * p.a2 * t1 * t2;
+    let t17 = -t16 / (t8 * t8);
+    let t18 = t5 * t17 - 0.5 * p.a1 * p.a2 * t1 * t2 * t9;
+    let t19 = 0.5 * dq1 * dq2 * p.a1 * p.a2 * t0 * t2
+        - dq2 * (-0.5 * dq2 * p.a1 * p.a2 * t0 * t2 - 0.5 * dq1 * p.a1 * p.a2 * t0 * t2);
+    let t20 = t15 * (-(-t10 * t10 * t16 - 2.0 * t8 * t10 * t18) / (t11 * t11))
+        + t12 * (-0.5 * dq1 * dq1 * p.a1 * p.a2 * t0 * t2 - t14 * t18 - t10 * t19);
+    let t21 = t6;
+    let t22 = t12 * (-t7 - t10 * t21);
+    let t23 = t6 + t7;
+    let t24 = t12 * (-t10 * t23);
     (
         [
             [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
@@ -1126,29 +1105,21 @@ pub fn dynamics_jacobian(
             [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
             [
                 0.0,
-                t20 * (t23 + t17 * t17 * t24 + 2.0 * t16 * t17 * t25) + t18 * t29
-                    + t21 * t26 - dq1 * dq1 * t19 * t28,
+                t14 * t17 + t9 * t19 - (t12 * t15) * t18 - t10 * t20,
                 0.0,
-                -2.0 * dq2 * t9 * t18 - 2.0 * dq1 * t12 * t19,
-                t18 * t30,
-                0.0,
-            ],
-            [
-                0.0,
-                t20 * t26 + t19 * t29 + t21 * t24 - dq1 * dq1 * t16 * t28,
-                0.0,
-                -2.0 * dq2 * t9 * t19 - 2.0 * dq1 * t12 * t16,
-                t19 * t30,
+                t9 * t21 - t10 * t22,
+                t9 * t23 - t10 * t24,
                 0.0,
             ],
+            [0.0, t20, 0.0, t22, t24, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         ],
         [
             [0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0],
-            [t18, t19, 0.0],
-            [t19, t16, 0.0],
+            [t9 - t10 * t13, -t10 * t12, 0.0],
+            [t13, t12, 0.0],
             [0.0, 0.0, 1.0 / p.m3],
         ],
     )
@@ -1181,69 +1152,57 @@ pub fn control_jacobian(
     let s55 = s[18];
     let s56 = s[19];
     let s66 = s[20];
-    let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = p.a2 * p.a2 * p.m2;
-    let t3 = p.a2 * p.a2 * p.m3;
-    let t4 = p.a1 * p.a2 * p.m2 * t0;
-    let t5 = p.a1 * p.a2 * p.m3 * t0;
-    let t6 = p.i2zz + p.i3zz + 0.25 * t2 + t3 + 0.5 * t4 + t5;
-    let t7 = p.a1 * p.a2 * p.m2 * t1;
-    let t8 = p.a1 * p.a2 * p.m3 * t1;
-    let t9 = -0.5 * t7 - t8;
-    let t10 = p.i1zz + p.i2zz + p.i3zz + 0.25 * p.a1 * p.a1 * p.m1 + 0.25 * t2 + t3 + t4
-        + 2.0 * t5 + p.a1 * p.a1 * p.m2 + p.a1 * p.a1 * p.m3;
-    let t11 = 1.0 / t10;
-    let t12 = p.i2zz + p.i3zz + 0.25 * t2 + t3 - t6 * t6 * t10 * t11 * t11;
-    let t13 = 1.0 / t12;
-    let t14 = 1.0 / p.m3;
-    let t15 = -t6 * t11;
-    let t16 = t11 + t13 * t15 * t15;
-    let t17 = t13 * t15;
-    let t18 = 1.0 / p.r_weight[0];
-    let t19 = 1.0 / p.r_weight[1];
-    let t20 = 1.0 / p.r_weight[2];
-    let t21 = q1 - x_ref[0];
-    let t22 = q2 - x_ref[1];
-    let t23 = q3 - x_ref[2];
-    let t24 = dq1 - x_ref[3];
-    let t25 = dq2 - x_ref[4];
-    let t26 = dq3 - x_ref[5];
-    let t27 = s14 * t21 + s24 * t22 + s34 * t23 + s44 * t24 + s45 * t25 + s46 * t26;
-    let t28 = s15 * t21 + s25 * t22 + s35 * t23 + s45 * t24 + s55 * t25 + s56 * t26;
-    let t29 = -t7 - 2.0 * t8;
-    let t30 = -t29 / (t10 * t10);
-    let t31 = -(-2.0 * t6 * t9 * t10 * t11 * t11 - t6 * t6 * t11 * t11 * t29
-        - 2.0 * t6 * t6 * t10 * t11 * t30) / (t12 * t12);
-    let t32 = -t9 * t11 - t6 * t30;
-    let t33 = t15 * t31 + t13 * t32;
-    let t34 = s45 * t17;
+    let t0 = q2.sin();
+    let t1 = p.m2 + 2.0 * p.m3;
+    let t2 = p.a2 * p.a2 * (p.m2 + 4.0 * p.m3);
+    let t3 = p.a1 * p.a2 * q2.cos() * t1;
+    let t4 = p.i2zz + p.i3zz + 0.25 * t2 + 0.5 * t3;
+    let t5 = p.i1zz + p.i2zz + p.i3zz + 0.25 * t2 + t3
+        + 0.25 * p.a1 * p.a1 * (p.m1 + 4.0 * p.m2 + 4.0 * p.m3);
+    let t6 = 1.0 / t5;
+    let t7 = t4 * t6;
+    let t8 = p.i2zz + p.i3zz + 0.25 * t2 - t5 * t7 * t7;
+    let t9 = 1.0 / t8;
+    let t10 = 1.0 / p.m3;
+    let t11 = 1.0 / p.r_weight[0];
+    let t12 = 1.0 / p.r_weight[1];
+    let t13 = 1.0 / p.r_weight[2];
+    let t14 = t9 * (s15 - s14 * t7);
+    let t15 = t9 * (s35 - s34 * t7);
+    let t16 = t9 * (s45 - s44 * t7);
+    let t17 = t9 * (s55 - s45 * t7);
+    let t18 = t9 * (s56 - s46 * t7);
+    let t19 = q1 - x_ref[0];
+    let t20 = q2 - x_ref[1];
+    let t21 = q3 - x_ref[2];
+    let t22 = dq1 - x_ref[3];
+    let t23 = dq2 - x_ref[4];
+    let t24 = dq3 - x_ref[5];
+    let t25 = s14 * t19 + s24 * t20 + s34 * t21 + s44 * t22 + s45 * t23 + s46 * t24;
+    let t26 = s15 * t19 + s25 * t20 + s35 * t21 + s45 * t22 + s55 * t23 + s56 * t24
+        - t7 * t25;
+    let t27 = -p.a1 * p.a2 * t0 * t1;
+    let t28 = -t27 / (t5 * t5);
+    let t29 = t4 * t28 - 0.5 * p.a1 * p.a2 * t0 * t1 * t6;
+    let t30 = t26 * (-(-t7 * t7 * t27 - 2.0 * t5 * t7 * t29) / (t8 * t8))
+        + t9 * (s25 - s24 * t7 - t25 * t29);
     [
         [
-            -t18 * (s14 * t16 + s15 * t17),
-            -t18
-                * (t27 * (t30 + t15 * t15 * t31 + 2.0 * t13 * t15 * t32) + s24 * t16
-                    + t28 * t33 + s25 * t17),
-            -t18 * (s34 * t16 + s35 * t17),
-            -t18 * (s44 * t16 + t34),
-            -t18 * (s45 * t16 + s55 * t17),
-            -t18 * (s46 * t16 + s56 * t17),
+            -t11 * (s14 * t6 - t7 * t14),
+            -t11 * (s24 * t6 + t25 * t28 - (t9 * t26) * t29 - t7 * t30),
+            -t11 * (s34 * t6 - t7 * t15),
+            -t11 * (s44 * t6 - t7 * t16),
+            -t11 * (s45 * t6 - t7 * t17),
+            -t11 * (s46 * t6 - t7 * t18),
         ],
+        [-t12 * t14, -t12 * t30, -t12 * t15, -t12 * t16, -t12 * t17, -t12 * t18],
         [
-            -t19 * (s14 * t17 + s15 * t13),
-            -t19 * (t27 * t33 + s24 * t17 + t28 * t31 + s25 * t13),
-            -t19 * (s34 * t17 + s35 * t13),
-            -t19 * (s44 * t17 + s45 * t13),
-            -t19 * (t34 + s55 * t13),
-            -t19 * (s46 * t17 + s56 * t13),
-        ],
-        [
-            -s16 * t14 * t20,
-            -s26 * t14 * t20,
-            -s36 * t14 * t20,
-            -s46 * t14 * t20,
-            -s56 * t14 * t20,
-            -s66 * t14 * t20,
+            -t13 * (s16 * t10),
+            -t13 * (s26 * t10),
+            -t13 * (s36 * t10),
+            -t13 * (s46 * t10),
+            -t13 * (s56 * t10),
+            -t13 * (s66 * t10),
         ],
     ]
 }

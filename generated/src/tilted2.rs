@@ -123,11 +123,7 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
                 + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5,
             t9,
         ],
-        [
-            t9,
-            p.a2y * p.a2y * p.m2 * p.c2z * p.c2z + p.a2y * p.a2y * p.i2yy
-                + p.a2z * p.a2z * p.i2zz,
-        ],
+        [t9, p.a2z * p.a2z * p.i2zz + p.a2y * p.a2y * (p.i2yy + p.m2 * p.c2z * p.c2z)],
     ]
 }
 /// C(q, q̇) of eq. 1, derived from M by the Christoffel symbols of the first kind, C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ (Ṁ − 2C skew-symmetric, Property 2).
@@ -250,17 +246,16 @@ pub fn state_matrices(
         - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t3
         + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 - p.o2x * p.a2z * p.a2z * t0 * t3 * t3
         - p.o2x * t0 + p.o2x * t0 * t3 * t3;
-    let t11 = p.a2y * p.m2 * p.c2z * t8 + p.a2y * p.i2yy * t4 + p.a2z * p.i2zz * t5;
-    let t12 = p.a2y * p.a2y * t3 - t3;
-    let t13 = t7 * t12
+    let t11 = p.a2y * p.a2y * t3 - t3;
+    let t12 = t7 * t11
         + t4
             * (p.o2x * p.a2y * t0 * t2 + p.o2x * p.a2z * p.a2z * t1 * t3
                 - p.o2x * t1 * t3 + p.o2z * p.a2y * p.a2z * t3) - p.a2y * p.a2z * t3 * t6
         - t5
             * (p.o2x * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t0 * t2
                 + p.o2z * p.a2y * p.a2y * t3 - p.o2z * t3);
-    let t14 = p.m2
-        * (2.0 * t8 * t13
+    let t13 = p.m2
+        * (2.0 * t8 * t12
             + 2.0 * t9
                 * (p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2
                     - p.o2x * p.a2y * p.a2z * t0 * t3
@@ -282,32 +277,35 @@ pub fn state_matrices(
                     + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2
                     - 2.0 * p.o2x * p.a2z * p.a2z * t0 * t2 * t3
                     + 2.0 * p.o2x * t0 * t2 * t3));
-    let t15 = p.a2z * p.a2z * p.i2xx * t2 * t3;
-    let t16 = p.i2yy * t4 * t12;
-    let t17 = p.a2y * p.a2z * p.i2zz * t3 * t5;
-    let t18 = 0.5 * t14 + t15 + t16 + t17;
-    let t19 = dq1 * t18
-        + dq2
-            * (p.a2y * p.m2 * p.c2z * t13 + p.a2y * p.i2yy * t12
-                + p.a2y * p.a2z * p.a2z * p.i2zz * t3);
-    let t20 = -0.5 * t14 - t15 - t16 - t17;
-    let t21 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t8 * t8 + t9 * t9 + t10 * t10)
+    let t14 = p.a2z * p.a2z * p.i2xx * t2 * t3;
+    let t15 = p.i2yy * t4 * t11;
+    let t16 = p.a2y * p.a2z * p.i2zz * t3 * t5;
+    let t17 = 0.5 * t13 + t14 + t15 + t16;
+    let t18 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t8 * t8 + t9 * t9 + t10 * t10)
         + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5;
-    let t22 = 1.0 / t21;
-    let t23 = 1.0
-        / (p.a2y * p.a2y * p.m2 * p.c2z * p.c2z + p.a2y * p.a2y * p.i2yy
-            + p.a2z * p.a2z * p.i2zz - t11 * t11 * t21 * t22 * t22);
-    let t24 = -t11 * t22;
-    let t25 = t22 + t23 * t24 * t24;
-    let t26 = t23 * t24;
+    let t19 = 1.0 / t18;
+    let t20 = (p.a2y * p.m2 * p.c2z * t8 + p.a2y * p.i2yy * t4 + p.a2z * p.i2zz * t5)
+        * t19;
+    let t21 = 1.0
+        / (p.a2z * p.a2z * p.i2zz + p.a2y * p.a2y * (p.i2yy + p.m2 * p.c2z * p.c2z)
+            - t18 * t20 * t20);
+    let t22 = -t20;
+    let t23 = t21 * t22;
+    let t24 = dq2 * t17;
+    let t25 = t21 * (dq1 * (-0.5 * t13 - t14 - t15 - t16) - t20 * t24);
+    let t26 = dq1 * t17
+        + dq2
+            * (p.a2y * p.m2 * p.c2z * t12 + p.a2y * p.i2yy * t11
+                + p.a2y * p.a2z * p.a2z * p.i2zz * t3);
+    let t27 = t21 * (-t20 * t26);
     (
         [
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
-            [0.0, 0.0, -dq2 * t18 * t25 - dq1 * t20 * t26, -t19 * t25],
-            [0.0, 0.0, -dq2 * t18 * t26 - dq1 * t20 * t23, -t19 * t26],
+            [0.0, 0.0, -(t19 * t24 - t20 * t25), -(t19 * t26 - t20 * t27)],
+            [0.0, 0.0, -t25, -t27],
         ],
-        [[0.0, 0.0], [0.0, 0.0], [t25, t26], [t26, t23]],
+        [[0.0, 0.0], [0.0, 0.0], [t19 + t21 * t22 * t22, t23], [t23, t21]],
     )
 }
 /// The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7.
@@ -340,17 +338,16 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t3
         + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 - p.o2x * p.a2z * p.a2z * t0 * t3 * t3
         - p.o2x * t0 + p.o2x * t0 * t3 * t3;
-    let t11 = p.a2y * p.m2 * p.c2z * t8 + p.a2y * p.i2yy * t4 + p.a2z * p.i2zz * t5;
-    let t12 = p.a2y * p.a2y * t3 - t3;
-    let t13 = t7 * t12
+    let t11 = p.a2y * p.a2y * t3 - t3;
+    let t12 = t7 * t11
         + t4
             * (p.o2x * p.a2y * t0 * t2 + p.o2x * p.a2z * p.a2z * t1 * t3
                 - p.o2x * t1 * t3 + p.o2z * p.a2y * p.a2z * t3) - p.a2y * p.a2z * t3 * t6
         - t5
             * (p.o2x * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t0 * t2
                 + p.o2z * p.a2y * p.a2y * t3 - p.o2z * t3);
-    let t14 = p.m2
-        * (2.0 * t8 * t13
+    let t13 = p.m2
+        * (2.0 * t8 * t12
             + 2.0 * t9
                 * (p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2
                     - p.o2x * p.a2y * p.a2z * t0 * t3
@@ -372,27 +369,27 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
                     + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2
                     - 2.0 * p.o2x * p.a2z * p.a2z * t0 * t2 * t3
                     + 2.0 * p.o2x * t0 * t2 * t3));
-    let t15 = p.a2z * p.a2z * p.i2xx * t2 * t3;
-    let t16 = p.i2yy * t4 * t12;
-    let t17 = p.a2y * p.a2z * p.i2zz * t3 * t5;
-    let t18 = 0.5 * t14 + t15 + t16 + t17;
-    let t19 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t8 * t8 + t9 * t9 + t10 * t10)
+    let t14 = p.a2z * p.a2z * p.i2xx * t2 * t3;
+    let t15 = p.i2yy * t4 * t11;
+    let t16 = p.a2y * p.a2z * p.i2zz * t3 * t5;
+    let t17 = 0.5 * t13 + t14 + t15 + t16;
+    let t18 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t8 * t8 + t9 * t9 + t10 * t10)
         + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5;
-    let t20 = 1.0 / t19;
-    let t21 = 1.0
-        / (p.a2y * p.a2y * p.m2 * p.c2z * p.c2z + p.a2y * p.a2y * p.i2yy
-            + p.a2z * p.a2z * p.i2zz - t11 * t11 * t19 * t20 * t20);
-    let t22 = -t11 * t20;
-    let t23 = t21 * t22;
-    let t24 = u[0] - dq1 * dq2 * t18
+    let t19 = 1.0 / t18;
+    let t20 = (p.a2y * p.m2 * p.c2z * t8 + p.a2y * p.i2yy * t4 + p.a2z * p.i2zz * t5)
+        * t19;
+    let t21 = u[0] - dq1 * dq2 * t17
         - dq2
-            * (dq1 * t18
+            * (dq1 * t17
                 + dq2
-                    * (p.a2y * p.m2 * p.c2z * t13 + p.a2y * p.i2yy * t12
+                    * (p.a2y * p.m2 * p.c2z * t12 + p.a2y * p.i2yy * t11
                         + p.a2y * p.a2z * p.a2z * p.i2zz * t3));
-    let t25 = u[1] - p.g * p.a2y * p.a2z * p.m2 * p.c2z * t3
-        - dq1 * dq1 * (-0.5 * t14 - t15 - t16 - t17);
-    [dq1, dq2, (t20 + t21 * t22 * t22) * t24 + t23 * t25, t23 * t24 + t21 * t25]
+    let t22 = (1.0
+        / (p.a2z * p.a2z * p.i2zz + p.a2y * p.a2y * (p.i2yy + p.m2 * p.c2z * p.c2z)
+            - t18 * t20 * t20))
+        * (u[1] - p.g * p.a2y * p.a2z * p.m2 * p.c2z * t3
+            - dq1 * dq1 * (-0.5 * t13 - t14 - t15 - t16) - t20 * t21);
+    [dq1, dq2, t19 * t21 - t20 * t22, t22]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
 ///
@@ -436,17 +433,16 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t3
         + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 - p.o2x * p.a2z * p.a2z * t0 * t3 * t3
         - p.o2x * t0 + p.o2x * t0 * t3 * t3;
-    let t11 = p.a2y * p.m2 * p.c2z * t8 + p.a2y * p.i2yy * t4 + p.a2z * p.i2zz * t5;
-    let t12 = p.a2y * p.a2y * t3 - t3;
-    let t13 = t7 * t12
+    let t11 = p.a2y * p.a2y * t3 - t3;
+    let t12 = t7 * t11
         + t4
             * (p.o2x * p.a2y * t0 * t2 + p.o2x * p.a2z * p.a2z * t1 * t3
                 - p.o2x * t1 * t3 + p.o2z * p.a2y * p.a2z * t3) - p.a2y * p.a2z * t3 * t6
         - t5
             * (p.o2x * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t0 * t2
                 + p.o2z * p.a2y * p.a2y * t3 - p.o2z * t3);
-    let t14 = p.m2
-        * (2.0 * t8 * t13
+    let t13 = p.m2
+        * (2.0 * t8 * t12
             + 2.0 * t9
                 * (p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2
                     - p.o2x * p.a2y * p.a2z * t0 * t3
@@ -468,54 +464,46 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
                     + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2
                     - 2.0 * p.o2x * p.a2z * p.a2z * t0 * t2 * t3
                     + 2.0 * p.o2x * t0 * t2 * t3));
-    let t15 = p.a2z * p.a2z * p.i2xx * t2 * t3;
-    let t16 = p.i2yy * t4 * t12;
-    let t17 = p.a2y * p.a2z * p.i2zz * t3 * t5;
-    let t18 = 0.5 * t14 + t15 + t16 + t17;
-    let t19 = dq1 * t18
+    let t14 = p.a2z * p.a2z * p.i2xx * t2 * t3;
+    let t15 = p.i2yy * t4 * t11;
+    let t16 = p.a2y * p.a2z * p.i2zz * t3 * t5;
+    let t17 = 0.5 * t13 + t14 + t15 + t16;
+    let t18 = dq1 * t17
         + dq2
-            * (p.a2y * p.m2 * p.c2z * t13 + p.a2y * p.i2yy * t12
+            * (p.a2y * p.m2 * p.c2z * t12 + p.a2y * p.i2yy * t11
                 + p.a2y * p.a2z * p.a2z * p.i2zz * t3);
-    let t20 = -0.5 * t14 - t15 - t16 - t17;
-    let t21 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t8 * t8 + t9 * t9 + t10 * t10)
+    let t19 = -0.5 * t13 - t14 - t15 - t16;
+    let t20 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t8 * t8 + t9 * t9 + t10 * t10)
         + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5;
-    let t22 = 1.0 / t21;
+    let t21 = 1.0 / t20;
+    let t22 = (p.a2y * p.m2 * p.c2z * t8 + p.a2y * p.i2yy * t4 + p.a2z * p.i2zz * t5)
+        * t21;
     let t23 = 1.0
-        / (p.a2y * p.a2y * p.m2 * p.c2z * p.c2z + p.a2y * p.a2y * p.i2yy
-            + p.a2z * p.a2z * p.i2zz - t11 * t11 * t21 * t22 * t22);
-    let t24 = -t11 * t22;
-    let t25 = t22 + t23 * t24 * t24;
-    let t26 = t23 * t24;
-    let t27 = 1.0 / p.r_weight[0];
-    let t28 = 1.0 / p.r_weight[1];
-    let t29 = -dq2 * t18 * t25 - dq1 * t20 * t26;
-    let t30 = -t19 * t25;
-    let t31 = -dq2 * t18 * t26 - dq1 * t20 * t23;
-    let t32 = -t19 * t26;
-    let t33 = t25 * t25 * t27 + t26 * t26 * t28;
-    let t34 = t25 * t26 * t27 + t23 * t26 * t28;
-    let t35 = t26 * t26 * t27 + t23 * t23 * t28;
-    let t36 = s23 * t33 + s24 * t34;
-    let t37 = s23 * t34 + s24 * t35;
-    let t38 = s34 * t34;
-    let t39 = s33 * t33 + t38;
-    let t40 = s33 * t34 + s34 * t35;
-    let t41 = s34 * t33 + s44 * t34;
-    let t42 = t38 + s44 * t35;
+        / (p.a2z * p.a2z * p.i2zz + p.a2y * p.a2y * (p.i2yy + p.m2 * p.c2z * p.c2z)
+            - t20 * t22 * t22);
+    let t24 = 1.0 / p.r_weight[0];
+    let t25 = 1.0 / p.r_weight[1];
+    let t26 = t23 * (s14 - s13 * t22);
+    let t27 = s13 * t21 - t22 * t26;
+    let t28 = t23 * (s24 - s23 * t22);
+    let t29 = s23 * t21 - t22 * t28;
+    let t30 = t23 * (s34 - s33 * t22);
+    let t31 = s33 * t21 - t22 * t30;
+    let t32 = t23 * (s44 - s34 * t22);
+    let t33 = s34 * t21 - t22 * t32;
     [
-        s13 * (s13 * t33 + s14 * t34) - p.q_weight[0] + s14 * (s13 * t34 + s14 * t35),
-        s13 * t36 + s14 * t37,
-        s13 * t39 - s11 - s13 * t29 - s14 * t31 + s14 * t40,
-        s13 * t41 - s12 - s13 * t30 - s14 * t32 + s14 * t42,
-        s23 * t36 - p.q_weight[1] + s24 * t37,
-        s23 * t39 - s12 - s23 * t29 - s24 * t31 + s24 * t40,
-        s23 * t41 - s22 - s23 * t30 - s24 * t32 + s24 * t42,
-        s33 * t39 - 2.0 * s13 - p.q_weight[2] - 2.0 * s33 * t29 - 2.0 * s34 * t31
-            + s34 * t40,
-        s33 * t41 - s14 - s23 - s33 * t30 - s34 * t32 - s34 * t29 - s44 * t31
-            + s34 * t42,
-        s34 * t41 - 2.0 * s24 - p.q_weight[3] - 2.0 * s34 * t30 - 2.0 * s44 * t32
-            + s44 * t42,
+        t24 * t27 * t27 - p.q_weight[0] + t25 * t26 * t26,
+        t24 * t27 * t29 + t25 * t26 * t28,
+        dq2 * t17 * t27 - s11 + dq1 * t19 * t26 + t24 * t27 * t31 + t25 * t26 * t30,
+        t18 * t27 - s12 + t24 * t27 * t33 + t25 * t26 * t32,
+        t24 * t29 * t29 - p.q_weight[1] + t25 * t28 * t28,
+        dq2 * t17 * t29 - s12 + dq1 * t19 * t28 + t24 * t29 * t31 + t25 * t28 * t30,
+        t18 * t29 - s22 + t24 * t29 * t33 + t25 * t28 * t32,
+        2.0 * dq2 * t17 * t31 - 2.0 * s13 - p.q_weight[2] + 2.0 * dq1 * t19 * t30
+            + t24 * t31 * t31 + t25 * t30 * t30,
+        t18 * t31 - s14 - s23 + dq2 * t17 * t33 + dq1 * t19 * t32 + t24 * t31 * t33
+            + t25 * t30 * t32,
+        2.0 * t18 * t33 - 2.0 * s24 - p.q_weight[3] + t24 * t33 * t33 + t25 * t32 * t32,
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -562,25 +550,23 @@ pub fn control(
         - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t3
         + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 - p.o2x * p.a2z * p.a2z * t0 * t3 * t3
         - p.o2x * t0 + p.o2x * t0 * t3 * t3;
-    let t9 = p.a2y * p.m2 * p.c2z * t6 + p.a2y * p.i2yy * t4 + p.a2z * p.i2zz * t5;
-    let t10 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t6 * t6 + t7 * t7 + t8 * t8)
+    let t9 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t6 * t6 + t7 * t7 + t8 * t8)
         + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5;
-    let t11 = 1.0 / t10;
-    let t12 = 1.0
-        / (p.a2y * p.a2y * p.m2 * p.c2z * p.c2z + p.a2y * p.a2y * p.i2yy
-            + p.a2z * p.a2z * p.i2zz - t9 * t9 * t10 * t11 * t11);
-    let t13 = -t9 * t11;
-    let t14 = t12 * t13;
-    let t15 = q1 - x_ref[0];
-    let t16 = q2 - x_ref[1];
-    let t17 = dq1 - x_ref[2];
-    let t18 = dq2 - x_ref[3];
-    let t19 = s13 * t15 + s23 * t16 + s33 * t17 + s34 * t18;
-    let t20 = s14 * t15 + s24 * t16 + s34 * t17 + s44 * t18;
+    let t10 = 1.0 / t9;
+    let t11 = (p.a2y * p.m2 * p.c2z * t6 + p.a2y * p.i2yy * t4 + p.a2z * p.i2zz * t5)
+        * t10;
+    let t12 = q1 - x_ref[0];
+    let t13 = q2 - x_ref[1];
+    let t14 = dq1 - x_ref[2];
+    let t15 = dq2 - x_ref[3];
+    let t16 = s13 * t12 + s23 * t13 + s33 * t14 + s34 * t15;
+    let t17 = (1.0
+        / (p.a2z * p.a2z * p.i2zz + p.a2y * p.a2y * (p.i2yy + p.m2 * p.c2z * p.c2z)
+            - t9 * t11 * t11))
+        * (s14 * t12 + s24 * t13 + s34 * t14 + s44 * t15 - t11 * t16);
     [
-        -(1.0 / p.r_weight[0]) * ((t11 + t12 * t13 * t13) * t19 + t14 * t20),
-        p.g * p.a2y * p.a2z * p.m2 * p.c2z * t3
-            - (1.0 / p.r_weight[1]) * (t14 * t19 + t12 * t20),
+        -(1.0 / p.r_weight[0]) * (t10 * t16 - t11 * t17),
+        p.g * p.a2y * p.a2z * p.m2 * p.c2z * t3 - (1.0 / p.r_weight[1]) * t17,
     ]
 }
 /// ∂Ṡ/∂s of `riccati_rhs`, row k = packed Ṡ entry, column l = packed S entry.
@@ -628,17 +614,16 @@ pub fn riccati_jacobian_s(
         - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t3
         + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 - p.o2x * p.a2z * p.a2z * t0 * t3 * t3
         - p.o2x * t0 + p.o2x * t0 * t3 * t3;
-    let t11 = p.a2y * p.m2 * p.c2z * t8 + p.a2y * p.i2yy * t4 + p.a2z * p.i2zz * t5;
-    let t12 = p.a2y * p.a2y * t3 - t3;
-    let t13 = t7 * t12
+    let t11 = p.a2y * p.a2y * t3 - t3;
+    let t12 = t7 * t11
         + t4
             * (p.o2x * p.a2y * t0 * t2 + p.o2x * p.a2z * p.a2z * t1 * t3
                 - p.o2x * t1 * t3 + p.o2z * p.a2y * p.a2z * t3) - p.a2y * p.a2z * t3 * t6
         - t5
             * (p.o2x * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t0 * t2
                 + p.o2z * p.a2y * p.a2y * t3 - p.o2z * t3);
-    let t14 = p.m2
-        * (2.0 * t8 * t13
+    let t13 = p.m2
+        * (2.0 * t8 * t12
             + 2.0 * t9
                 * (p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2
                     - p.o2x * p.a2y * p.a2z * t0 * t3
@@ -660,56 +645,66 @@ pub fn riccati_jacobian_s(
                     + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2
                     - 2.0 * p.o2x * p.a2z * p.a2z * t0 * t2 * t3
                     + 2.0 * p.o2x * t0 * t2 * t3));
-    let t15 = p.a2z * p.a2z * p.i2xx * t2 * t3;
-    let t16 = p.i2yy * t4 * t12;
-    let t17 = p.a2y * p.a2z * p.i2zz * t3 * t5;
-    let t18 = 0.5 * t14 + t15 + t16 + t17;
-    let t19 = dq1 * t18
+    let t14 = p.a2z * p.a2z * p.i2xx * t2 * t3;
+    let t15 = p.i2yy * t4 * t11;
+    let t16 = p.a2y * p.a2z * p.i2zz * t3 * t5;
+    let t17 = 0.5 * t13 + t14 + t15 + t16;
+    let t18 = dq1 * t17
         + dq2
-            * (p.a2y * p.m2 * p.c2z * t13 + p.a2y * p.i2yy * t12
+            * (p.a2y * p.m2 * p.c2z * t12 + p.a2y * p.i2yy * t11
                 + p.a2y * p.a2z * p.a2z * p.i2zz * t3);
-    let t20 = -0.5 * t14 - t15 - t16 - t17;
-    let t21 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t8 * t8 + t9 * t9 + t10 * t10)
+    let t19 = -0.5 * t13 - t14 - t15 - t16;
+    let t20 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t8 * t8 + t9 * t9 + t10 * t10)
         + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5;
-    let t22 = 1.0 / t21;
+    let t21 = 1.0 / t20;
+    let t22 = (p.a2y * p.m2 * p.c2z * t8 + p.a2y * p.i2yy * t4 + p.a2z * p.i2zz * t5)
+        * t21;
     let t23 = 1.0
-        / (p.a2y * p.a2y * p.m2 * p.c2z * p.c2z + p.a2y * p.a2y * p.i2yy
-            + p.a2z * p.a2z * p.i2zz - t11 * t11 * t21 * t22 * t22);
-    let t24 = -t11 * t22;
-    let t25 = t22 + t23 * t24 * t24;
-    let t26 = t23 * t24;
-    let t27 = 1.0 / p.r_weight[0];
-    let t28 = 1.0 / p.r_weight[1];
-    let t29 = -dq2 * t18 * t25 - dq1 * t20 * t26;
-    let t30 = -t19 * t25;
-    let t31 = -dq2 * t18 * t26 - dq1 * t20 * t23;
-    let t32 = -t19 * t26;
-    let t33 = t25 * t25 * t27 + t26 * t26 * t28;
-    let t34 = t25 * t26 * t27 + t23 * t26 * t28;
-    let t35 = t26 * t26 * t27 + t23 * t23 * t28;
-    let t36 = s13 * t33;
-    let t37 = s14 * t34;
-    let t38 = t36 + t37;
-    let t39 = s13 * t34;
-    let t40 = s14 * t35;
-    let t41 = t39 + t40;
-    let t42 = s23 * t33;
-    let t43 = s24 * t34;
-    let t44 = t42 + t43;
-    let t45 = s23 * t34;
-    let t46 = s24 * t35;
-    let t47 = t45 + t46;
-    let t48 = s33 * t33;
-    let t49 = s34 * t34;
-    let t50 = s33 * t34;
-    let t51 = s34 * t35;
-    let t52 = s34 * t33;
-    let t53 = s44 * t34;
-    let t54 = s44 * t35;
-    let t55 = t48 - t29 + t49;
-    let t56 = t50 - t31 + t51;
-    let t57 = t52 - t30 + t53;
-    let t58 = t49 - t32 + t54;
+        / (p.a2z * p.a2z * p.i2zz + p.a2y * p.a2y * (p.i2yy + p.m2 * p.c2z * p.c2z)
+            - t20 * t22 * t22);
+    let t24 = t23 * (-t22);
+    let t25 = 1.0 / p.r_weight[0];
+    let t26 = 1.0 / p.r_weight[1];
+    let t27 = t23 * (s14 - s13 * t22);
+    let t28 = s13 * t21 - t22 * t27;
+    let t29 = t23 * (s24 - s23 * t22);
+    let t30 = s23 * t21 - t22 * t29;
+    let t31 = t23 * (s34 - s33 * t22);
+    let t32 = s33 * t21 - t22 * t31;
+    let t33 = t23 * (s44 - s34 * t22);
+    let t34 = s34 * t21 - t22 * t33;
+    let t35 = t21 - t22 * t24;
+    let t36 = t25 * t28 * t35;
+    let t37 = t24 * t26 * t27;
+    let t38 = -t22 * t23;
+    let t39 = t25 * t28 * t38;
+    let t40 = t23 * t26 * t27;
+    let t41 = t25 * t30 * t35;
+    let t42 = t24 * t26 * t29;
+    let t43 = t41 + t42;
+    let t44 = t25 * t30 * t38;
+    let t45 = t23 * t26 * t29;
+    let t46 = t44 + t45;
+    let t47 = t36 + t37;
+    let t48 = t39 + t40;
+    let t49 = dq2 * t17 * t35;
+    let t50 = dq1 * t19 * t24;
+    let t51 = t25 * t32 * t35;
+    let t52 = t24 * t26 * t31;
+    let t53 = t49 + t50 + t51 + t52;
+    let t54 = dq2 * t17 * t38;
+    let t55 = dq1 * t19 * t23;
+    let t56 = t25 * t32 * t38;
+    let t57 = t23 * t26 * t31;
+    let t58 = t54 + t55 + t56 + t57;
+    let t59 = t18 * t35;
+    let t60 = t25 * t34 * t35;
+    let t61 = t24 * t26 * t33;
+    let t62 = t59 + t60 + t61;
+    let t63 = t18 * t38;
+    let t64 = t25 * t34 * t38;
+    let t65 = t23 * t26 * t33;
+    let t66 = t63 + t64 + t65;
     [
         [
             0.0,
@@ -723,23 +718,23 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
         ],
-        [0.0, 0.0, t44, t47, 0.0, t38, t41, 0.0, 0.0, 0.0],
-        [-1.0, 0.0, t55, t56, 0.0, 0.0, 0.0, t38, t41, 0.0],
-        [0.0, -1.0, t57, t58, 0.0, 0.0, 0.0, 0.0, t38, t41],
+        [0.0, 0.0, t43, t46, 0.0, t47, t48, 0.0, 0.0, 0.0],
+        [-1.0, 0.0, t53, t58, 0.0, 0.0, 0.0, t47, t48, 0.0],
+        [0.0, -1.0, t62, t66, 0.0, 0.0, 0.0, 0.0, t47, t48],
         [
             0.0,
             0.0,
             0.0,
             0.0,
             0.0,
-            2.0 * t42 + 2.0 * t43,
-            2.0 * t45 + 2.0 * t46,
+            2.0 * t41 + 2.0 * t42,
+            2.0 * t44 + 2.0 * t45,
             0.0,
             0.0,
             0.0,
         ],
-        [0.0, -1.0, 0.0, 0.0, 0.0, t55, t56, t44, t47, 0.0],
-        [0.0, 0.0, 0.0, 0.0, -1.0, t57, t58, 0.0, t44, t47],
+        [0.0, -1.0, 0.0, 0.0, 0.0, t53, t58, t43, t46, 0.0],
+        [0.0, 0.0, 0.0, 0.0, -1.0, t62, t66, 0.0, t43, t46],
         [
             0.0,
             0.0,
@@ -748,8 +743,8 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             0.0,
-            2.0 * t48 - 2.0 * t29 + 2.0 * t49,
-            2.0 * t50 - 2.0 * t31 + 2.0 * t51,
+            2.0 * t49 + 2.0 * t50 + 2.0 * t51 + 2.0 * t52,
+            2.0 * t54 + 2.0 * t55 + 2.0 * t56 + 2.0 * t57,
             0.0,
         ],
         [
@@ -760,9 +755,9 @@ pub fn riccati_jacobian_s(
             0.0,
             -1.0,
             0.0,
-            t57,
-            t48 - t29 - t32 + 2.0 * t49 + t54,
-            t56,
+            t62,
+            t49 + t50 + t51 + t52 + t63 + t64 + t65,
+            t58,
         ],
         [
             0.0,
@@ -773,8 +768,8 @@ pub fn riccati_jacobian_s(
             0.0,
             -2.0,
             0.0,
-            2.0 * t52 - 2.0 * t30 + 2.0 * t53,
-            2.0 * t49 - 2.0 * t32 + 2.0 * t54,
+            2.0 * t59 + 2.0 * t60 + 2.0 * t61,
+            2.0 * t63 + 2.0 * t64 + 2.0 * t65,
         ],
     ]
 }
@@ -867,32 +862,38 @@ pub fn riccati_jacobian_x(
     let t52 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t17 * t17 + t25 * t25 + t35 * t35)
         + t36 + p.i2yy * t5 * t5 + p.i2zz * t6 * t6;
     let t53 = 1.0 / t52;
-    let t54 = p.a2y * p.a2y * p.m2 * p.c2z * p.c2z + p.a2y * p.a2y * p.i2yy
-        + p.a2z * p.a2z * p.i2zz - t37 * t37 * t52 * t53 * t53;
-    let t55 = 1.0 / t54;
-    let t56 = -t37 * t53;
-    let t57 = t53 + t55 * t56 * t56;
-    let t58 = t55 * t56;
-    let t59 = 1.0 / p.r_weight[0];
-    let t60 = 1.0 / p.r_weight[1];
-    let t61 = t44 + 2.0 * t45 + 2.0 * t46 + 2.0 * t47;
-    let t62 = -t61 / (t52 * t52);
-    let t63 = -(-2.0 * t37 * t48 * t52 * t53 * t53 - t37 * t37 * t53 * t53 * t61
-        - 2.0 * t37 * t37 * t52 * t53 * t62) / (t54 * t54);
-    let t64 = -t48 * t53 - t37 * t62;
-    let t65 = t62 + t56 * t56 * t63 + 2.0 * t55 * t56 * t64;
-    let t66 = t56 * t63 + t55 * t64;
-    let t67 = 2.0 * t57 * t59 * t65 + 2.0 * t58 * t60 * t66;
-    let t68 = t58 * t59 * t65 + t57 * t59 * t66 + t58 * t60 * t63 + t55 * t60 * t66;
-    let t69 = 2.0 * t58 * t59 * t66 + 2.0 * t55 * t60 * t63;
-    let t70 = s23 * t67 + s24 * t68;
-    let t71 = s23 * t68 + s24 * t69;
-    let t72 = t4 - t2;
-    let t73 = 2.0 * t38 * t39 + t16 * t72 + t5 * (t13 - t12 - t14 + t15)
+    let t54 = t37 * t53;
+    let t55 = p.a2z * p.a2z * p.i2zz + p.a2y * p.a2y * (p.i2yy + p.m2 * p.c2z * p.c2z)
+        - t52 * t54 * t54;
+    let t56 = 1.0 / t55;
+    let t57 = 1.0 / p.r_weight[0];
+    let t58 = 1.0 / p.r_weight[1];
+    let t59 = s14 - s13 * t54;
+    let t60 = t56 * t59;
+    let t61 = s13 * t53 - t54 * t60;
+    let t62 = s24 - s23 * t54;
+    let t63 = t56 * t62;
+    let t64 = s23 * t53 - t54 * t63;
+    let t65 = s34 - s33 * t54;
+    let t66 = t56 * t65;
+    let t67 = s33 * t53 - t54 * t66;
+    let t68 = s44 - s34 * t54;
+    let t69 = t56 * t68;
+    let t70 = s34 * t53 - t54 * t69;
+    let t71 = t44 + 2.0 * t45 + 2.0 * t46 + 2.0 * t47;
+    let t72 = -t71 / (t52 * t52);
+    let t73 = t48 * t53 + t37 * t72;
+    let t74 = -(-t54 * t54 * t71 - 2.0 * t52 * t54 * t73) / (t55 * t55);
+    let t75 = t59 * t74 + t56 * (-s13 * t73);
+    let t76 = s13 * t72 - t60 * t73 - t54 * t75;
+    let t77 = t62 * t74 + t56 * (-s23 * t73);
+    let t78 = s23 * t72 - t63 * t73 - t54 * t77;
+    let t79 = t4 - t2;
+    let t80 = 2.0 * t38 * t39 + t16 * t79 + t5 * (t13 - t12 - t14 + t15)
         - p.a2y * p.a2z * t2 * t11 - 2.0 * p.a2y * p.a2z * t3 * t40
         - t6 * (t7 + t8 + t9 - t10);
-    let t74 = p.m2
-        * (2.0 * t41 * t41 + 2.0 * t17 * t73 + 2.0 * t42 * t42
+    let t81 = p.m2
+        * (2.0 * t41 * t41 + 2.0 * t17 * t80 + 2.0 * t42 * t42
             + 2.0 * t25 * (t20 - t18 - 4.0 * t19 + 4.0 * t21 - 4.0 * t22 + t23 + t24)
             + 2.0 * t43 * t43
             + 2.0 * t35
@@ -900,83 +901,83 @@ pub fn riccati_jacobian_x(
                     + 2.0 * t33 - 2.0 * t34 - 2.0 * p.o2x * p.a2y * p.a2y * t0 * t2 * t2
                     - 2.0 * p.o2x * p.a2z * p.a2z * t0 * t2 * t2
                     + 2.0 * p.o2x * t0 * t2 * t2));
-    let t75 = p.a2z * p.a2z * p.i2xx * t2 * t2;
-    let t76 = p.i2yy * t38 * t38;
-    let t77 = p.i2yy * t5 * t72;
-    let t78 = p.a2y * p.a2z * p.i2zz * t2 * t6;
-    let t79 = p.a2y * p.a2y * p.a2z * p.a2z * p.i2zz * t3 * t3;
-    let t80 = 0.5 * t74 - t36 + t75 + t76 + t77 + t78 + t79;
-    let t81 = t36 - 0.5 * t74 - t75 - t76 - t77 - t78 - t79;
-    let t82 = -dq2 * t57 * t80 - dq2 * t49 * t65 - dq1 * t58 * t81 - dq1 * t51 * t66;
-    let t83 = -dq2 * t58 * t80 - dq2 * t49 * t66 - dq1 * t55 * t81 - dq1 * t51 * t63;
-    let t84 = s34 * t68;
-    let t85 = s33 * t67 + t84;
-    let t86 = s33 * t68 + s34 * t69;
-    let t87 = -t51 * t58;
-    let t88 = -t51 * t55;
-    let t89 = -t49 * t57;
-    let t90 = -t49 * t58;
-    let t91 = -s13 * t89 - s14 * t90;
-    let t92 = dq1 * t80
+    let t82 = p.a2z * p.a2z * p.i2xx * t2 * t2;
+    let t83 = p.i2yy * t38 * t38;
+    let t84 = p.i2yy * t5 * t79;
+    let t85 = p.a2y * p.a2z * p.i2zz * t2 * t6;
+    let t86 = p.a2y * p.a2y * p.a2z * p.a2z * p.i2zz * t3 * t3;
+    let t87 = 0.5 * t81 - t36 + t82 + t83 + t84 + t85 + t86;
+    let t88 = t36 - 0.5 * t81 - t82 - t83 - t84 - t85 - t86;
+    let t89 = t65 * t74 + t56 * (-s33 * t73);
+    let t90 = s33 * t72 - t66 * t73 - t54 * t89;
+    let t91 = t49 * t61;
+    let t92 = dq1 * t87
         + dq2
-            * (p.a2y * p.m2 * p.c2z * t73 + p.a2y * p.i2yy * t72
+            * (p.a2y * p.m2 * p.c2z * t80 + p.a2y * p.i2yy * t79
                 + p.a2y * p.a2z * p.a2z * p.i2zz * t2);
-    let t93 = -t57 * t92 - t50 * t65;
-    let t94 = -t58 * t92 - t50 * t66;
-    let t95 = s34 * t67 + s44 * t68;
-    let t96 = t84 + s44 * t69;
-    let t97 = -t48 * t57;
-    let t98 = -t48 * t58;
-    let t99 = -s23 * t89 - s24 * t90;
-    let t100 = s33 * t89;
-    let t101 = s34 * t90;
-    let t102 = s34 * t89;
-    let t103 = s44 * t90;
+    let t93 = t68 * t74 + t56 * (-s34 * t73);
+    let t94 = s34 * t72 - t69 * t73 - t54 * t93;
+    let t95 = t49 * t64;
+    let t96 = t49 * t67;
+    let t97 = t49 * t70;
     [
-        [0.0, s13 * (s13 * t67 + s14 * t68) + s14 * (s13 * t68 + s14 * t69), 0.0, 0.0],
-        [0.0, s13 * t70 + s14 * t71, 0.0, 0.0],
+        [0.0, 2.0 * t57 * t61 * t76 + 2.0 * t58 * t60 * t75, 0.0, 0.0],
         [
             0.0,
-            s13 * t85 - s13 * t82 - s14 * t83 + s14 * t86,
-            -s13 * t87 - s14 * t88,
+            t57 * t64 * t76 + t57 * t61 * t78 + t58 * t63 * t75 + t58 * t60 * t77,
+            0.0,
+            0.0,
+        ],
+        [
+            0.0,
+            dq2 * t61 * t87 + dq2 * t49 * t76 + dq1 * t60 * t88 + dq1 * t51 * t75
+                + t57 * t67 * t76 + t57 * t61 * t90 + t58 * t66 * t75 + t58 * t60 * t89,
+            t51 * t60,
             t91,
         ],
         [
             0.0,
-            s13 * t95 - s13 * t93 - s14 * t94 + s14 * t96,
+            t61 * t92 + t50 * t76 + t57 * t70 * t76 + t57 * t61 * t94 + t58 * t69 * t75
+                + t58 * t60 * t93,
             t91,
-            -s13 * t97 - s14 * t98,
+            t48 * t61,
         ],
-        [0.0, s23 * t70 + s24 * t71, 0.0, 0.0],
+        [0.0, 2.0 * t57 * t64 * t78 + 2.0 * t58 * t63 * t77, 0.0, 0.0],
         [
             0.0,
-            s23 * t85 - s23 * t82 - s24 * t83 + s24 * t86,
-            -s23 * t87 - s24 * t88,
-            t99,
-        ],
-        [
-            0.0,
-            s23 * t95 - s23 * t93 - s24 * t94 + s24 * t96,
-            t99,
-            -s23 * t97 - s24 * t98,
+            dq2 * t64 * t87 + dq2 * t49 * t78 + dq1 * t63 * t88 + dq1 * t51 * t77
+                + t57 * t67 * t78 + t57 * t64 * t90 + t58 * t66 * t77 + t58 * t63 * t89,
+            t51 * t63,
+            t95,
         ],
         [
             0.0,
-            s33 * t85 - 2.0 * s33 * t82 - 2.0 * s34 * t83 + s34 * t86,
-            -2.0 * s33 * t87 - 2.0 * s34 * t88,
-            -2.0 * t100 - 2.0 * t101,
+            t64 * t92 + t50 * t78 + t57 * t70 * t78 + t57 * t64 * t94 + t58 * t69 * t77
+                + t58 * t63 * t93,
+            t95,
+            t48 * t64,
         ],
         [
             0.0,
-            s33 * t95 - s33 * t93 - s34 * t94 - s34 * t82 - s44 * t83 + s34 * t96,
-            -t100 - t101 - s34 * t87 - s44 * t88,
-            -s33 * t97 - s34 * t98 - t102 - t103,
+            2.0 * dq2 * t67 * t87 + 2.0 * dq2 * t49 * t90 + 2.0 * dq1 * t66 * t88
+                + 2.0 * dq1 * t51 * t89 + 2.0 * t57 * t67 * t90 + 2.0 * t58 * t66 * t89,
+            2.0 * t51 * t66,
+            2.0 * t96,
         ],
         [
             0.0,
-            s34 * t95 - 2.0 * s34 * t93 - 2.0 * s44 * t94 + s44 * t96,
-            -2.0 * t102 - 2.0 * t103,
-            -2.0 * s34 * t97 - 2.0 * s44 * t98,
+            t67 * t92 + t50 * t90 + dq2 * t70 * t87 + dq2 * t49 * t94 + dq1 * t69 * t88
+                + dq1 * t51 * t93 + t57 * t70 * t90 + t57 * t67 * t94 + t58 * t69 * t89
+                + t58 * t66 * t93,
+            t96 + t51 * t69,
+            t48 * t67 + t97,
+        ],
+        [
+            0.0,
+            2.0 * t70 * t92 + 2.0 * t50 * t94 + 2.0 * t57 * t70 * t94
+                + 2.0 * t58 * t69 * t93,
+            2.0 * t97,
+            2.0 * t48 * t70,
         ],
     ]
 }
@@ -1063,26 +1064,23 @@ pub fn dynamics_jacobian(
     let t53 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t17 * t17 + t25 * t25 + t35 * t35)
         + t36 + p.i2yy * t5 * t5 + p.i2zz * t6 * t6;
     let t54 = 1.0 / t53;
-    let t55 = p.a2y * p.a2y * p.m2 * p.c2z * p.c2z + p.a2y * p.a2y * p.i2yy
-        + p.a2z * p.a2z * p.i2zz - t37 * t37 * t53 * t54 * t54;
-    let t56 = 1.0 / t55;
-    let t57 = -t37 * t54;
-    let t58 = t54 + t56 * t57 * t57;
-    let t59 = t56 * t57;
-    let t60 = u[0] - dq1 * dq2 * t49 - dq2 * (t50 + t51);
-    let t61 = u[1] - p.g * p.a2y * p.a2z * p.m2 * p.c2z * t3 - dq1 * dq1 * t52;
-    let t62 = t44 + 2.0 * t45 + 2.0 * t46 + 2.0 * t47;
-    let t63 = -t62 / (t53 * t53);
-    let t64 = -(-2.0 * t37 * t48 * t53 * t54 * t54 - t37 * t37 * t54 * t54 * t62
-        - 2.0 * t37 * t37 * t53 * t54 * t63) / (t55 * t55);
-    let t65 = -t48 * t54 - t37 * t63;
-    let t66 = t57 * t64 + t56 * t65;
-    let t67 = t4 - t2;
-    let t68 = 2.0 * t38 * t39 + t16 * t67 + t5 * (t13 - t12 - t14 + t15)
+    let t55 = t37 * t54;
+    let t56 = p.a2z * p.a2z * p.i2zz + p.a2y * p.a2y * (p.i2yy + p.m2 * p.c2z * p.c2z)
+        - t53 * t55 * t55;
+    let t57 = 1.0 / t56;
+    let t58 = t57 * (-t55);
+    let t59 = u[0] - dq1 * dq2 * t49 - dq2 * (t50 + t51);
+    let t60 = u[1] - p.g * p.a2y * p.a2z * p.m2 * p.c2z * t3 - dq1 * dq1 * t52
+        - t55 * t59;
+    let t61 = t44 + 2.0 * t45 + 2.0 * t46 + 2.0 * t47;
+    let t62 = -t61 / (t53 * t53);
+    let t63 = t48 * t54 + t37 * t62;
+    let t64 = t4 - t2;
+    let t65 = 2.0 * t38 * t39 + t16 * t64 + t5 * (t13 - t12 - t14 + t15)
         - p.a2y * p.a2z * t2 * t11 - 2.0 * p.a2y * p.a2z * t3 * t40
         - t6 * (t7 + t8 + t9 - t10);
-    let t69 = p.m2
-        * (2.0 * t41 * t41 + 2.0 * t17 * t68 + 2.0 * t42 * t42
+    let t66 = p.m2
+        * (2.0 * t41 * t41 + 2.0 * t17 * t65 + 2.0 * t42 * t42
             + 2.0 * t25 * (t20 - t18 - 4.0 * t19 + 4.0 * t21 - 4.0 * t22 + t23 + t24)
             + 2.0 * t43 * t43
             + 2.0 * t35
@@ -1090,40 +1088,40 @@ pub fn dynamics_jacobian(
                     + 2.0 * t33 - 2.0 * t34 - 2.0 * p.o2x * p.a2y * p.a2y * t0 * t2 * t2
                     - 2.0 * p.o2x * p.a2z * p.a2z * t0 * t2 * t2
                     + 2.0 * p.o2x * t0 * t2 * t2));
-    let t70 = p.a2z * p.a2z * p.i2xx * t2 * t2;
-    let t71 = p.i2yy * t38 * t38;
-    let t72 = p.i2yy * t5 * t67;
-    let t73 = p.a2y * p.a2z * p.i2zz * t2 * t6;
-    let t74 = p.a2y * p.a2y * p.a2z * p.a2z * p.i2zz * t3 * t3;
-    let t75 = 0.5 * t69 - t36 + t70 + t71 + t72 + t73 + t74;
-    let t76 = -dq1 * dq2 * t75
+    let t67 = p.a2z * p.a2z * p.i2xx * t2 * t2;
+    let t68 = p.i2yy * t38 * t38;
+    let t69 = p.i2yy * t5 * t64;
+    let t70 = p.a2y * p.a2z * p.i2zz * t2 * t6;
+    let t71 = p.a2y * p.a2y * p.a2z * p.a2z * p.i2zz * t3 * t3;
+    let t72 = 0.5 * t66 - t36 + t67 + t68 + t69 + t70 + t71;
+    let t73 = -dq1 * dq2 * t72
         - dq2
-            * (dq1 * t75
+            * (dq1 * t72
                 + dq2
-                    * (p.a2y * p.m2 * p.c2z * t68 + p.a2y * p.i2yy * t67
+                    * (p.a2y * p.m2 * p.c2z * t65 + p.a2y * p.i2yy * t64
                         + p.a2y * p.a2z * p.a2z * p.i2zz * t2));
-    let t77 = -p.g * p.a2y * p.a2z * p.m2 * p.c2z * t2
-        - dq1 * dq1 * (t36 - 0.5 * t69 - t70 - t71 - t72 - t73 - t74);
-    let t78 = -2.0 * t50 - 2.0 * t51;
+    let t74 = t60 * (-(-t55 * t55 * t61 - 2.0 * t53 * t55 * t63) / (t56 * t56))
+        + t57
+            * (-p.g * p.a2y * p.a2z * p.m2 * p.c2z * t2
+                - dq1 * dq1 * (t36 - 0.5 * t66 - t67 - t68 - t69 - t70 - t71) - t59 * t63
+                - t55 * t73);
+    let t75 = -2.0 * dq2 * t49;
+    let t76 = t57 * (-2.0 * dq1 * t52 - t55 * t75);
+    let t77 = -2.0 * t50 - 2.0 * t51;
+    let t78 = t57 * (-t55 * t77);
     (
         [
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
             [
                 0.0,
-                t60 * (t63 + t57 * t57 * t64 + 2.0 * t56 * t57 * t65) + t58 * t76
-                    + t61 * t66 + t59 * t77,
-                -2.0 * dq2 * t49 * t58 - 2.0 * dq1 * t52 * t59,
-                t58 * t78,
+                t59 * t62 + t54 * t73 - (t57 * t60) * t63 - t55 * t74,
+                t54 * t75 - t55 * t76,
+                t54 * t77 - t55 * t78,
             ],
-            [
-                0.0,
-                t60 * t66 + t59 * t76 + t61 * t64 + t56 * t77,
-                -2.0 * dq2 * t49 * t59 - 2.0 * dq1 * t52 * t56,
-                t59 * t78,
-            ],
+            [0.0, t74, t76, t78],
         ],
-        [[0.0, 0.0], [0.0, 0.0], [t58, t59], [t59, t56]],
+        [[0.0, 0.0], [0.0, 0.0], [t54 - t55 * t58, -t55 * t57], [t58, t57]],
     )
 }
 /// ∂u/∂x of `control` (eq. 33), with x_ref and S held fixed.
@@ -1178,25 +1176,24 @@ pub fn control_jacobian(
         - t5
             * (p.o2x * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t0 * t2
                 + p.o2z * p.a2y * p.a2y * t3 - p.o2z * t3);
-    let t14 = p.a2y * p.m2 * p.c2z * t13 + p.a2y * p.i2yy * t12
-        + p.a2y * p.a2z * p.a2z * p.i2zz * t3;
-    let t15 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t8 * t8 + t9 * t9 + t10 * t10)
+    let t14 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t8 * t8 + t9 * t9 + t10 * t10)
         + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5;
-    let t16 = 1.0 / t15;
-    let t17 = p.a2y * p.a2y * p.m2 * p.c2z * p.c2z + p.a2y * p.a2y * p.i2yy
-        + p.a2z * p.a2z * p.i2zz - t11 * t11 * t15 * t16 * t16;
+    let t15 = 1.0 / t14;
+    let t16 = t11 * t15;
+    let t17 = p.a2z * p.a2z * p.i2zz + p.a2y * p.a2y * (p.i2yy + p.m2 * p.c2z * p.c2z)
+        - t14 * t16 * t16;
     let t18 = 1.0 / t17;
-    let t19 = -t11 * t16;
-    let t20 = t16 + t18 * t19 * t19;
-    let t21 = t18 * t19;
-    let t22 = 1.0 / p.r_weight[0];
-    let t23 = 1.0 / p.r_weight[1];
+    let t19 = 1.0 / p.r_weight[0];
+    let t20 = 1.0 / p.r_weight[1];
+    let t21 = t18 * (s14 - s13 * t16);
+    let t22 = t18 * (s34 - s33 * t16);
+    let t23 = t18 * (s44 - s34 * t16);
     let t24 = q1 - x_ref[0];
     let t25 = q2 - x_ref[1];
     let t26 = dq1 - x_ref[2];
     let t27 = dq2 - x_ref[3];
     let t28 = s13 * t24 + s23 * t25 + s33 * t26 + s34 * t27;
-    let t29 = s14 * t24 + s24 * t25 + s34 * t26 + s44 * t27;
+    let t29 = s14 * t24 + s24 * t25 + s34 * t26 + s44 * t27 - t16 * t28;
     let t30 = p.m2
         * (2.0 * t8 * t13
             + 2.0 * t9
@@ -1222,27 +1219,23 @@ pub fn control_jacobian(
                     + 2.0 * p.o2x * t0 * t2 * t3))
         + 2.0 * p.a2z * p.a2z * p.i2xx * t2 * t3 + 2.0 * p.i2yy * t4 * t12
         + 2.0 * p.a2y * p.a2z * p.i2zz * t3 * t5;
-    let t31 = -t30 / (t15 * t15);
-    let t32 = -(-2.0 * t11 * t14 * t15 * t16 * t16 - t11 * t11 * t16 * t16 * t30
-        - 2.0 * t11 * t11 * t15 * t16 * t31) / (t17 * t17);
-    let t33 = -t14 * t16 - t11 * t31;
-    let t34 = t19 * t32 + t18 * t33;
-    let t35 = s34 * t21;
+    let t31 = -t30 / (t14 * t14);
+    let t32 = (p.a2y * p.m2 * p.c2z * t13 + p.a2y * p.i2yy * t12
+        + p.a2y * p.a2z * p.a2z * p.i2zz * t3) * t15 + t11 * t31;
+    let t33 = t29 * (-(-t16 * t16 * t30 - 2.0 * t14 * t16 * t32) / (t17 * t17))
+        + t18 * (s24 - s23 * t16 - t28 * t32);
     [
         [
-            -t22 * (s13 * t20 + s14 * t21),
-            -t22
-                * (t28 * (t31 + t19 * t19 * t32 + 2.0 * t18 * t19 * t33) + s23 * t20
-                    + t29 * t34 + s24 * t21),
-            -t22 * (s33 * t20 + t35),
-            -t22 * (s34 * t20 + s44 * t21),
+            -t19 * (s13 * t15 - t16 * t21),
+            -t19 * (s23 * t15 + t28 * t31 - (t18 * t29) * t32 - t16 * t33),
+            -t19 * (s33 * t15 - t16 * t22),
+            -t19 * (s34 * t15 - t16 * t23),
         ],
         [
-            -t23 * (s13 * t21 + s14 * t18),
-            p.g * p.a2y * p.a2z * p.m2 * p.c2z * t2
-                - t23 * (t28 * t34 + s23 * t21 + t29 * t32 + s24 * t18),
-            -t23 * (s33 * t21 + s34 * t18),
-            -t23 * (t35 + s44 * t18),
+            -t20 * t21,
+            p.g * p.a2y * p.a2z * p.m2 * p.c2z * t2 - t20 * t33,
+            -t20 * t22,
+            -t20 * t23,
         ],
     ]
 }

@@ -160,172 +160,178 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let t7 = q5.sin();
     let t8 = q6.cos();
     let t9 = q6.sin();
-    let t10 = -t1 * t2 - t0 * t3;
-    let t11 = p.o3z * t0;
-    let t12 = t1 * t3 - t0 * t2;
-    let t13 = p.o3z * t1;
-    let t14 = t0 * t3 * t5 - t0 * t2 * t4 + t1 * t2 * t5 + t1 * t3 * t4;
-    let t15 = p.o4z * t1 * t3;
-    let t16 = p.o4z * t0 * t2;
-    let t17 = t11 - t15 + t16;
-    let t18 = t0 * t2 * t5 + t0 * t3 * t4 + t1 * t2 * t4 - t1 * t3 * t5;
-    let t19 = p.o4z * t0 * t3;
-    let t20 = p.o4z * t1 * t2;
-    let t21 = -t13 - t19 - t20;
-    let t22 = p.o3y + p.o5y;
-    let t23 = t0 * t2 * t4 * t7 - t0 * t3 * t5 * t7 - t1 * t2 * t5 * t7
-        - t1 * t3 * t4 * t7;
-    let t24 = p.o2y + p.o3y + p.o5y;
-    let t25 = t0 * t2 * t5 * t6 + t0 * t3 * t4 * t6 + t1 * t2 * t4 * t6
-        - t1 * t3 * t5 * t6;
-    let t26 = t1 * t3 * t5 * t7 - t0 * t2 * t5 * t7 - t0 * t3 * t4 * t7
-        - t1 * t2 * t4 * t7;
-    let t27 = p.o4z * t3 + p.o6z * t2 * t4 - p.o6z * t3 * t5;
-    let t28 = p.o3z + p.o4z * t2 - p.o6z * t3 * t4 - p.o6z * t2 * t5;
-    let t29 = t11 - t15 + t16 - p.o6z * t0 * t2 * t5 - p.o6z * t0 * t3 * t4
-        - p.o6z * t1 * t2 * t4 + p.o6z * t1 * t3 * t5;
-    let t30 = t0 * t2 * t4 * t9 + t0 * t2 * t5 * t6 * t8 + t0 * t3 * t4 * t6 * t8
-        - t0 * t3 * t5 * t9 + t1 * t2 * t4 * t6 * t8 - t1 * t2 * t5 * t9
-        - t1 * t3 * t4 * t9 - t1 * t3 * t5 * t6 * t8;
-    let t31 = t0 * t2 * t5 * t6 * t9 - t0 * t2 * t4 * t8 + t0 * t3 * t4 * t6 * t9
-        + t0 * t3 * t5 * t8 + t1 * t2 * t4 * t6 * t9 + t1 * t2 * t5 * t8
-        + t1 * t3 * t4 * t8 - t1 * t3 * t5 * t6 * t9;
-    let t32 = p.o6z * t0 * t3 * t5 - t13 - t19 - t20 - p.o6z * t0 * t2 * t4
-        + p.o6z * t1 * t2 * t5 + p.o6z * t1 * t3 * t4;
-    let t33 = p.c3z + p.o3z * t2;
-    let t34 = p.o2y * t0 * t3 + p.o2y * t1 * t2 + p.o3y * t0 * t3 + p.o3y * t1 * t2;
-    let t35 = t11 + p.c3z * t0 * t2 - p.c3z * t1 * t3;
-    let t36 = p.o2y * t1 * t3 - p.o2y * t0 * t2 - p.o3y * t0 * t2 + p.o3y * t1 * t3;
-    let t37 = -p.o3z * t2 * t5 - p.o3z * t3 * t4 - p.o4z * t5;
-    let t38 = p.o2y * t0 * t2 * t4 - p.o2y * t0 * t3 * t5 - p.o2y * t1 * t2 * t5
-        - p.o2y * t1 * t3 * t4 + p.o3y * t0 * t2 * t4 - p.o3y * t0 * t3 * t5
-        - p.o3y * t1 * t2 * t5 - p.o3y * t1 * t3 * t4;
-    let t39 = p.o2y * t0 * t2 * t5 + p.o2y * t0 * t3 * t4 + p.o2y * t1 * t2 * t4
-        - p.o2y * t1 * t3 * t5 + p.o3y * t0 * t2 * t5 + p.o3y * t0 * t3 * t4
-        + p.o3y * t1 * t2 * t4 - p.o3y * t1 * t3 * t5;
-    let t40 = p.o3z * t2 * t4 - p.o3z * t3 * t5 + p.o4z * t4;
-    let t41 = t40 * t40;
-    let t42 = p.o4z * t4 * t40;
-    let t43 = t17
-        * (t0 * t3 * t5 * t6 - t0 * t2 * t4 * t6 + t1 * t2 * t5 * t6 + t1 * t3 * t4 * t6)
-        + t7 * t24 + t21 * t25;
-    let t44 = t6 * t24;
-    let t45 = t17 * t23 + t44 + t21 * t26;
-    let t46 = t26 * t37 - t14 * t45;
-    let t47 = t14 * t43 - t25 * t37;
-    let t48 = t25 * t45 - t26 * t43;
-    let t49 = p.o3y * t6 + p.o3z * t2 * t4 * t7 - p.o3z * t3 * t5 * t7 + p.o4z * t4 * t7
-        + p.o5y * t6;
-    let t50 = -p.o3z * t2 * t5 * t6 - p.o3z * t3 * t4 * t6 - p.o4z * t5 * t6;
-    let t51 = p.o4z * t5 * t7;
-    let t52 = p.o3z * t2 * t5 * t7 + p.o3z * t3 * t4 * t7 + t51;
-    let t53 = p.i5xx * t7 * t25;
-    let t54 = p.i5yy * t6 * t26;
-    let t55 = p.i5xx * t7 * t7;
-    let t56 = p.i5yy * t6 * t6;
-    let t57 = (t0 * t2 * t5 * t9 - t0 * t2 * t4 * t6 * t8 + t0 * t3 * t4 * t9
-        + t0 * t3 * t5 * t6 * t8 + t1 * t2 * t4 * t9 + t1 * t2 * t5 * t6 * t8
-        + t1 * t3 * t4 * t6 * t8 - t1 * t3 * t5 * t9) * t29 + t7 * t8 * t24 + t30 * t32;
-    let t58 = t44 + t23 * t29 + t26 * t32;
-    let t59 = (t0 * t3 * t5 * t6 * t9 - t0 * t2 * t4 * t6 * t9 - t0 * t2 * t5 * t8
-        - t0 * t3 * t4 * t8 - t1 * t2 * t4 * t8 + t1 * t2 * t5 * t6 * t9
-        + t1 * t3 * t4 * t6 * t9 + t1 * t3 * t5 * t8) * t29 + t7 * t9 * t24 + t31 * t32;
-    let t60 = t26 * t59 - t31 * t58;
-    let t61 = t31 * t57 - t30 * t59;
-    let t62 = t30 * t58 - t26 * t57;
-    let t63 = (t3 * t5 * t9 - t2 * t4 * t9 - t2 * t5 * t6 * t8 - t3 * t4 * t6 * t8) * t27
-        + t7 * t8 * t22
-        + (t2 * t5 * t9 - t2 * t4 * t6 * t8 + t3 * t4 * t9 + t3 * t5 * t6 * t8) * t28;
-    let t64 = (t2 * t4 * t8 - t2 * t5 * t6 * t9 - t3 * t4 * t6 * t9 - t3 * t5 * t8) * t27
-        + t7 * t9 * t22
-        + (t3 * t5 * t6 * t9 - t2 * t4 * t6 * t9 - t2 * t5 * t8 - t3 * t4 * t8) * t28;
-    let t65 = t6 * t64 - t7 * t9 * t49;
-    let t66 = t7 * t9 * t63 - t7 * t8 * t64;
-    let t67 = t7 * t8 * t49 - t6 * t63;
-    let t68 = p.o6z * t6 * t8 - p.o4z * t4 * t9 - p.o4z * t5 * t6 * t8;
-    let t69 = t51 - p.o6z * t7;
-    let t70 = p.o4z * t4 * t8 - p.o4z * t5 * t6 * t9 + p.o6z * t6 * t9;
-    let t71 = p.i6yy * t6;
-    let t72 = p.i6xx * t7 * t8 * t30;
-    let t73 = p.i6yy * t6 * t26;
-    let t74 = p.i6zz * t7 * t9 * t31;
-    let t75 = p.i6xx * t7 * t7 * t8 * t8;
-    let t76 = p.i6yy * t6 * t6;
-    let t77 = p.i6zz * t7 * t7 * t9 * t9;
-    let t78 = p.i6zz * t7 * t8 * t9 - p.i6xx * t7 * t8 * t9;
-    let t79 = p.o2y * p.m2 * p.c2z * t1 + p.m3 * (t33 * t34 + p.o3z * t3 * t36)
-        + p.m4 * (t37 * t38 + t39 * t40) + p.m5 * (t46 * t50 + t47 * t52 + t40 * t48)
-        + t53 + t54 + p.m6 * (t60 * t65 + t61 * t66 + t62 * t67) + t72 + t73 + t74;
-    let t80 = p.m3 * p.c3z * t34 + p.m4 * (p.o4z * t4 * t39 - p.o4z * t5 * t38) + t53
-        + t54 + p.m5 * (p.o4z * t5 * t7 * t47 - p.o4z * t5 * t6 * t46 + p.o4z * t4 * t48)
-        + t72 + t73 + t74 + p.m6 * (t60 * t68 + t61 * t69 + t62 * t70);
-    let t81 = t53 + t54 + t72 + t73 + t74
-        + p.m6 * (p.o6z * t6 * t8 * t60 - p.o6z * t7 * t61 + p.o6z * t6 * t9 * t62);
-    let t82 = p.i5zz * t14 - p.i6xx * t9 * t30 + p.i6zz * t8 * t31;
-    let t83 = p.i6yy * t1 * t3 * t5 * t7 - p.i6yy * t0 * t2 * t5 * t7
-        - p.i6yy * t0 * t3 * t4 * t7 - p.i6yy * t1 * t2 * t4 * t7;
-    let t84 = p.i3yy + p.i4yy + p.m3 * p.c3z * t33 + p.m4 * (t42 - p.o4z * t5 * t37)
-        + t55 + t56 + p.m5 * (t42 - p.o4z * t5 * t6 * t50 + p.o4z * t5 * t7 * t52) + t75
-        + t76 + t77 + p.m6 * (t65 * t68 + t66 * t69 + t67 * t70);
-    let t85 = p.i4yy + t55 + t56 + t75 + t76 + t77
-        + p.m6 * (p.o6z * t6 * t8 * t65 - p.o6z * t7 * t66 + p.o6z * t6 * t9 * t67);
-    let t86 = p.o4z * p.o6z * p.m6 * t5;
-    let t87 = p.i5yy * t7 * t7;
-    let t88 = p.o6z * p.o6z * p.m6;
-    let t89 = p.i6xx * t7 * t7;
-    let t90 = p.i6xx * t7 * t7 * t9 * t9;
-    let t91 = p.i6yy * t7 * t7;
-    let t92 = p.i4yy + p.i5yy + p.i6yy + t55 + t77 - t86 - t87 + t88 + t89 - t90 - t91;
+    let t10 = t2 * t5;
+    let t11 = t3 * t4;
+    let t12 = -t10 - t11;
+    let t13 = t2 * t4;
+    let t14 = t3 * t5;
+    let t15 = t14 - t13;
+    let t16 = p.o2y + p.o3y + p.o5y;
+    let t17 = t5 * t6 * t8;
+    let t18 = t4 * t9;
+    let t19 = -t17 - t18;
+    let t20 = t4 * t6 * t8;
+    let t21 = t5 * t9;
+    let t22 = t21 - t20;
+    let t23 = p.m2 * p.c2z * p.c2z;
+    let t24 = p.o3z * t2;
+    let t25 = p.m3 * p.c3z * p.c3z;
+    let t26 = p.o4z * t5;
+    let t27 = p.i6yy * t6;
+    let t28 = p.i6xx * t9 * t9;
+    let t29 = p.o6z * p.o6z * p.m6;
+    let t30 = t9 * t9;
+    let t31 = p.i6zz * t9 * t9;
+    let t32 = 1.0 - t30;
+    let t33 = p.i5xx - p.i5yy - p.i6yy + t31 + p.i6xx * t32;
+    let t34 = t7 * t7 * t33;
+    let t35 = 2.0 * t30 - 1.0;
+    let t36 = p.i6xx * t35;
+    let t37 = 1.0 - 2.0 * t30;
+    let t38 = p.i6zz * t37;
+    let t39 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t29 + t34 + t36 + t38;
+    let t40 = t5 * t39;
+    let t41 = p.i6zz - p.i6xx;
+    let t42 = t4 * t6 * t8 * t9 * t41;
+    let t43 = p.o4z * p.o6z * p.m6;
+    let t44 = t40 + 2.0 * t42 + t43;
+    let t45 = p.i6xx - p.i6zz;
+    let t46 = t4 * t39 + 2.0 * t5 * t6 * t8 * t9 * t45;
+    let t47 = p.i5yy - p.i5xx + p.i6yy - t31 + p.i6xx * (t30 - 1.0);
+    let t48 = t7 * t7 * t47;
+    let t49 = p.i6xx * t37;
+    let t50 = p.i6zz * t35;
+    let t51 = p.i4xx - p.i4zz + p.i5xx - p.i5zz + t29 + t48 + t49 + t50;
+    let t52 = t5 * t51;
+    let t53 = t4 * t6 * t8 * t9 * t45;
+    let t54 = -p.m4 - p.m5 - p.m6;
+    let t55 = p.o4z * p.o4z * t54;
+    let t56 = p.m3 * p.c3z;
+    let t57 = p.o4z * t54 - t56;
+    let t58 = p.o4z * p.o6z * p.m6 * t4;
+    let t59 = t6 * t8 * t9 * t41 + t58;
+    let t60 = p.m4 + p.m5 + p.m6;
+    let t61 = p.o4z * t60;
+    let t62 = p.o4z * p.o4z * t60;
+    let t63 = p.o3z * p.o6z * p.m6 * t4;
+    let t64 = p.o6z * p.m6 * (-p.o4z - t24);
+    let t65 = t5 * t5;
+    let t66 = p.m3 + p.m4 + p.m5 + p.m6;
+    let t67 = p.o3y * t66;
+    let t68 = p.m5 + p.m6;
+    let t69 = p.o5y * t68;
+    let t70 = p.o3z * t66;
+    let t71 = p.i6zz * t32;
+    let t72 = -p.o2y - p.o3y - p.o5y;
+    let t73 = p.o4z * (t69 + p.o2y * t60 + p.o3y * t60)
+        + t7 * (t4 * t6 * t33 + t5 * t8 * t9 * t41) + p.o6z * p.m6 * t5 * t72
+        + p.m3 * p.c3z * (p.o2y + p.o3y);
+    let t74 = t2 * t73;
+    let t75 = t3 * (t7 * (t5 * t6 * t47 + t4 * t8 * t9 * t41) + p.o6z * p.m6 * t4 * t72);
+    let t76 = t0
+        * (t3 * t73
+            + t2
+                * (t7 * (t5 * t6 * t33 + t4 * t8 * t9 * t45) + p.o6z * p.m6 * t4 * t16));
+    let t77 = t1 * (t74 + t75 + p.o3z * (t67 + t69 + p.o2y * t66) + p.o2y * p.m2 * p.c2z)
+        + t76;
+    let t78 = t76 + t1 * (t74 + t75);
+    let t79 = t0 * t15 + t1 * (t10 + t11);
+    let t80 = p.i6zz * t79;
+    let t81 = t7
+        * (t6
+            * (t0 * (t2 * t5 * t33 + t3 * t4 * t33)
+                + t1 * (t2 * t4 * t33 + t3 * t5 * t47))
+            + t8 * t9 * (p.i6xx * (t1 * t12 + t0 * (t13 - t14)) + t80))
+        + p.o6z * p.m6
+            * (t0 * (t2 * t4 * t16 + t3 * t5 * t72)
+                + t1 * (t2 * t5 * t72 + t3 * t4 * t72));
+    let t82 = t17 + t18;
+    let t83 = t20 - t21;
+    let t84 = t80
+        + t9
+            * (p.i6xx * (t0 * (t2 * t19 + t3 * t22) + t1 * (t2 * t22 + t3 * t82))
+                + p.i6zz * (t0 * (t2 * t82 + t3 * t83) + t1 * (t3 * t19 + t2 * t83)))
+        + p.i5zz * t79;
+    let t85 = p.i6yy * t7 * (t0 * t12 + t1 * t15);
+    let t86 = p.o6z * p.m6 * t5;
+    let t87 = p.o4z * (t61 - 2.0 * t86);
+    let t88 = p.i3yy + p.i4yy + p.i5yy + p.i6yy + t25 + t29 + t34
+        + p.o4z * (t61 - 2.0 * t86 + p.o3z * t2 * t60)
+        + p.o3z * (p.o6z * p.m6 * t12 + p.m3 * p.c3z * t2);
+    let t89 = p.i4yy + p.i5yy + p.i6yy + t34
+        + p.o6z * p.m6 * (p.o6z - t26 + p.o3z * t12);
+    let t90 = t7 * t8 * t9 * t41;
+    let t91 = p.i4yy + p.i5yy + p.i6yy + t34 + p.o6z * p.m6 * (p.o6z - t26);
     [
         [
-            p.i1zz
-                + p.m2
-                    * (p.o2y * p.o2y * t1 * t1 + p.c2z * p.c2z * t0 * t0
-                        + p.o2y * p.o2y * t0 * t0) + p.i2xx * t0 * t0 + p.i2zz * t1 * t1
-                + p.m3 * (t34 * t34 + t35 * t35 + t36 * t36) + p.i3xx * t12 * t12
-                + p.i3zz * t10 * t10 + p.m4 * (t38 * t38 + t17 * t17 + t39 * t39)
-                + p.i4xx * t18 * t18 + p.i4zz * t14 * t14
-                + p.m5 * (t46 * t46 + t47 * t47 + t48 * t48) + p.i5xx * t25 * t25
-                + p.i5yy * t26 * t26 + p.i5zz * t14 * t14
-                + p.m6 * (t60 * t60 + t61 * t61 + t62 * t62) + p.i6xx * t30 * t30
-                + p.i6yy * t26 * t26 + p.i6zz * t31 * t31,
-            t79,
-            t80,
+            p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t23 + t25 + t28 + t62
+                + t1
+                    * (2.0 * t3
+                        * (t5
+                            * (t0
+                                * (2.0 * t2 * t44 + 2.0 * t3 * t46 + p.o3z * p.o6z * p.m6)
+                                + 2.0 * t1 * (t3 * (t52 - t43 + 2.0 * t53) + t2 * t46))
+                            + t0
+                                * (t2
+                                    * (p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t25
+                                        + t29 + t48 + t49 + t50 + t55) + p.o3z * t57
+                                    + 2.0 * t3 * t59)
+                            + t1
+                                * (t3
+                                    * (p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t25
+                                        - t29 + t34 + t36 + t38 + t62) + 2.0 * t2 * t59 + t63))
+                        + t1
+                            * (p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz
+                                + p.i5xx - p.i5zz - t23 - t25 + t29 + t48 + t49 + t50 + t55
+                                + 2.0 * t5
+                                    * (t40 + 2.0 * t42 + p.o6z * p.m6 * (p.o4z + t24))
+                                + p.o3z
+                                    * (p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6) + 2.0 * t2 * t57))
+                        + 2.0 * t0
+                            * (t4 * (t52 + t64)
+                                + t6 * t8 * t9
+                                    * (p.i6xx * (1.0 - 2.0 * t65)
+                                        + p.i6zz * (2.0 * t65 - 1.0))))
+                + t3
+                    * (t3
+                        * (p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t25
+                            + t29 + t48 + t49 + t50 + t55 + 2.0 * t5 * t44) - 2.0 * t63
+                        + 2.0 * t2
+                            * (t6 * t8 * t9 * t45 - t58
+                                + t5 * (t4 * t51 + 2.0 * t5 * t6 * t8 * t9 * t41)))
+                + t5 * (t52 + 2.0 * t53 + 2.0 * t64)
+                + p.o2y
+                    * (p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6) + 2.0 * t67
+                        + 2.0 * t69) + p.o3z * (t70 + 2.0 * t2 * (t56 + t61))
+                + p.o3y * (t67 + 2.0 * t69) + p.o5y * p.o5y * t68 + t71,
+            t77,
+            t78,
             t81,
-            t82,
-            t83,
-        ],
-        [
-            t79,
-            p.i2yy + p.i3yy + p.i4yy + p.m2 * p.c2z * p.c2z
-                + p.m3 * (t33 * t33 + p.o3z * p.o3z * t3 * t3) + p.m4 * (t37 * t37 + t41)
-                + p.m5 * (t41 + t50 * t50 + t52 * t52) + t55 + t56
-                + p.m6 * (t65 * t65 + t66 * t66 + t67 * t67) + t75 + t76 + t77,
             t84,
             t85,
-            t78,
-            t71,
         ],
         [
-            t80,
-            t84,
-            p.i3yy + p.i4yy + p.i5yy + p.i6yy + p.m3 * p.c3z * p.c3z + t55 + t77
-                - 2.0 * t86 + p.o4z * p.o4z * p.m4 + p.o4z * p.o4z * p.m5
-                + p.o4z * p.o4z * p.m6 - t87 + t88 + t89 - t90 - t91,
-            t92,
-            t78,
-            t71,
+            t77,
+            p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t23 + t25 + t29 + t34
+                + p.o3z
+                    * (t70 + 2.0 * t2 * (t56 + t61 - t86) - 2.0 * p.o6z * p.m6 * t3 * t4)
+                + t87,
+            t88,
+            t89,
+            t90,
+            t27,
         ],
         [
-            t81,
-            t85,
-            t92,
-            p.i4yy + p.i5yy + p.i6yy + t55 + t77 - t87 + t88 + t89 - t90 - t91,
             t78,
-            t71,
+            t88,
+            p.i3yy + p.i4yy + p.i5yy + p.i6yy + t25 + t29 + t34 + t87,
+            t91,
+            t90,
+            t27,
         ],
-        [t82, t78, t78, t78, p.i5zz + p.i6zz + p.i6xx * t9 * t9 - p.i6zz * t9 * t9, 0.0],
-        [t83, t71, t71, t71, 0.0, p.i6yy],
+        [t81, t89, t91, p.i4yy + p.i5yy + p.i6yy + t29 + t34, t90, t27],
+        [t84, t90, t90, t90, p.i5zz + t28 + t71, 0.0],
+        [t85, t27, t27, t27, 0.0, p.i6yy],
     ]
 }
 /// C(q, q̇) of eq. 1, derived from M by the Christoffel symbols of the first kind, C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ (Ṁ − 2C skew-symmetric, Property 2).
@@ -355,711 +361,426 @@ pub fn coriolis_matrix(
     let t7 = q5.sin();
     let t8 = q6.cos();
     let t9 = q6.sin();
-    let t10 = t1 * t2;
-    let t11 = t0 * t3;
-    let t12 = p.o3z * t0;
-    let t13 = t1 * t3 - t0 * t2;
-    let t14 = p.o3z * t1;
-    let t15 = p.o4z * t3;
-    let t16 = p.o4z * t2;
-    let t17 = t0 * t2 * t4;
-    let t18 = t0 * t3 * t5;
-    let t19 = t1 * t2 * t5;
-    let t20 = t1 * t3 * t4;
-    let t21 = t18 - t17 + t19 + t20;
-    let t22 = p.o4z * t1 * t3;
-    let t23 = p.o4z * t0 * t2;
-    let t24 = t12 - t22 + t23;
-    let t25 = t0 * t2 * t5 + t0 * t3 * t4 + t1 * t2 * t4 - t1 * t3 * t5;
-    let t26 = p.o4z * t0 * t3;
-    let t27 = p.o4z * t1 * t2;
-    let t28 = -t14 - t26 - t27;
-    let t29 = p.o3y + p.o5y;
-    let t30 = t0 * t2 * t4 * t6;
-    let t31 = t0 * t3 * t5 * t6;
-    let t32 = t1 * t2 * t5 * t6;
-    let t33 = t1 * t3 * t4 * t6;
-    let t34 = t31 - t30 + t32 + t33;
-    let t35 = t0 * t2 * t4 * t7;
-    let t36 = t0 * t3 * t5 * t7;
-    let t37 = t1 * t2 * t5 * t7;
-    let t38 = t1 * t3 * t4 * t7;
-    let t39 = t35 - t36 - t37 - t38;
-    let t40 = p.o2y + p.o3y + p.o5y;
-    let t41 = t0 * t2 * t5 * t6;
-    let t42 = t0 * t3 * t4 * t6;
-    let t43 = t1 * t2 * t4 * t6;
-    let t44 = t1 * t3 * t5 * t6;
-    let t45 = t41 + t42 + t43 - t44;
-    let t46 = t1 * t3 * t5 * t7 - t0 * t2 * t5 * t7 - t0 * t3 * t4 * t7
-        - t1 * t2 * t4 * t7;
-    let t47 = t2 * t4 * t9;
-    let t48 = t2 * t5 * t6 * t8;
-    let t49 = t3 * t4 * t6 * t8;
-    let t50 = t3 * t5 * t9;
-    let t51 = t50 - t47 - t48 - t49;
-    let t52 = t2 * t4 * t8;
-    let t53 = t2 * t5 * t6 * t9;
-    let t54 = t3 * t4 * t6 * t9;
-    let t55 = t3 * t5 * t8;
-    let t56 = t52 - t53 - t54 - t55;
-    let t57 = p.o6z * t2 * t4;
-    let t58 = p.o6z * t3 * t5;
-    let t59 = t15 + t57 - t58;
-    let t60 = t2 * t5 * t9 - t2 * t4 * t6 * t8 + t3 * t4 * t9 + t3 * t5 * t6 * t8;
-    let t61 = t2 * t4 * t6 * t9;
-    let t62 = t2 * t5 * t8;
-    let t63 = t3 * t4 * t8;
-    let t64 = t3 * t5 * t6 * t9;
-    let t65 = t64 - t61 - t62 - t63;
-    let t66 = p.o6z * t3 * t4;
-    let t67 = p.o6z * t2 * t5;
-    let t68 = p.o3z + t16 - t66 - t67;
-    let t69 = t0 * t2 * t4 * t6 * t8;
-    let t70 = t0 * t2 * t5 * t9;
-    let t71 = t0 * t3 * t4 * t9;
-    let t72 = t0 * t3 * t5 * t6 * t8;
-    let t73 = t1 * t2 * t4 * t9;
-    let t74 = t1 * t2 * t5 * t6 * t8;
-    let t75 = t1 * t3 * t4 * t6 * t8;
-    let t76 = t1 * t3 * t5 * t9;
-    let t77 = t70 - t69 + t71 + t72 + t73 + t74 + t75 - t76;
-    let t78 = t0 * t2 * t4 * t6 * t9;
-    let t79 = t0 * t2 * t5 * t8;
-    let t80 = t0 * t3 * t4 * t8;
-    let t81 = t0 * t3 * t5 * t6 * t9;
-    let t82 = t1 * t2 * t4 * t8;
-    let t83 = t1 * t2 * t5 * t6 * t9;
-    let t84 = t1 * t3 * t4 * t6 * t9;
-    let t85 = t1 * t3 * t5 * t8;
-    let t86 = t81 - t78 - t79 - t80 - t82 + t83 + t84 + t85;
-    let t87 = p.o6z * t0 * t2 * t5;
-    let t88 = p.o6z * t0 * t3 * t4;
-    let t89 = p.o6z * t1 * t2 * t4;
-    let t90 = p.o6z * t1 * t3 * t5;
-    let t91 = t12 - t22 + t23 - t87 - t88 - t89 + t90;
-    let t92 = t0 * t2 * t4 * t9 + t0 * t2 * t5 * t6 * t8 + t0 * t3 * t4 * t6 * t8
-        - t0 * t3 * t5 * t9 + t1 * t2 * t4 * t6 * t8 - t1 * t2 * t5 * t9
-        - t1 * t3 * t4 * t9 - t1 * t3 * t5 * t6 * t8;
-    let t93 = t0 * t2 * t4 * t8;
-    let t94 = t0 * t2 * t5 * t6 * t9;
-    let t95 = t0 * t3 * t4 * t6 * t9;
-    let t96 = t0 * t3 * t5 * t8;
-    let t97 = t1 * t2 * t4 * t6 * t9;
-    let t98 = t1 * t2 * t5 * t8;
-    let t99 = t1 * t3 * t4 * t8;
-    let t100 = t1 * t3 * t5 * t6 * t9;
-    let t101 = t94 - t93 + t95 + t96 + t97 + t98 + t99 - t100;
-    let t102 = p.o6z * t0 * t2 * t4;
-    let t103 = p.o6z * t0 * t3 * t5;
-    let t104 = p.o6z * t1 * t2 * t5;
-    let t105 = p.o6z * t1 * t3 * t4;
-    let t106 = t103 - t14 - t26 - t27 - t102 + t104 + t105;
-    let t107 = p.c3z + p.o3z * t2;
-    let t108 = p.o2y * t0 * t3 + p.o2y * t1 * t2 + p.o3y * t0 * t3 + p.o3y * t1 * t2;
-    let t109 = t12 + p.c3z * t0 * t2 - p.c3z * t1 * t3;
-    let t110 = p.o2y * t0 * t2;
-    let t111 = p.o2y * t1 * t3;
-    let t112 = p.o3y * t0 * t2;
-    let t113 = p.o3y * t1 * t3;
-    let t114 = t111 - t110 - t112 + t113;
-    let t115 = p.o3z * t2 * t4;
-    let t116 = p.o3z * t3 * t5;
-    let t117 = p.o4z * t4;
-    let t118 = t116 - t115 - t117;
-    let t119 = p.o3z * t2 * t5;
-    let t120 = p.o3z * t3 * t4;
-    let t121 = -t119 - t120 - p.o4z * t5;
-    let t122 = p.o2y * t0 * t2 * t4 - p.o2y * t0 * t3 * t5 - p.o2y * t1 * t2 * t5
-        - p.o2y * t1 * t3 * t4 + p.o3y * t0 * t2 * t4 - p.o3y * t0 * t3 * t5
-        - p.o3y * t1 * t2 * t5 - p.o3y * t1 * t3 * t4;
-    let t123 = p.o2y * t0 * t2 * t5;
-    let t124 = p.o2y * t0 * t3 * t4;
-    let t125 = p.o2y * t1 * t2 * t4;
-    let t126 = p.o2y * t1 * t3 * t5;
-    let t127 = p.o3y * t0 * t2 * t5;
-    let t128 = p.o3y * t0 * t3 * t4;
-    let t129 = p.o3y * t1 * t2 * t4;
-    let t130 = p.o3y * t1 * t3 * t5;
-    let t131 = t123 + t124 + t125 - t126 + t127 + t128 + t129 - t130;
-    let t132 = t115 - t116 + t117;
-    let t133 = t7 * t40;
-    let t134 = t24 * t34 + t133 + t28 * t45;
-    let t135 = t6 * t40;
-    let t136 = t24 * t39 + t135 + t28 * t46;
-    let t137 = t46 * t121;
-    let t138 = t21 * t136;
-    let t139 = t137 - t138;
-    let t140 = t21 * t134 - t45 * t121;
-    let t141 = t45 * t136 - t46 * t134;
-    let t142 = p.o3z * t2 * t4 * t6;
-    let t143 = p.o3z * t3 * t5 * t6;
-    let t144 = p.o4z * t4 * t6;
-    let t145 = p.o3z * t2 * t4 * t7;
-    let t146 = p.o3z * t3 * t5 * t7;
-    let t147 = p.o4z * t4 * t7;
-    let t148 = p.o3y * t6 + t145 - t146 + t147 + p.o5y * t6;
-    let t149 = p.o3z * t2 * t5 * t6;
-    let t150 = p.o3z * t3 * t4 * t6;
-    let t151 = p.o4z * t5 * t6;
-    let t152 = -t149 - t150 - t151;
-    let t153 = p.o3z * t2 * t5 * t7;
-    let t154 = p.o3z * t3 * t4 * t7;
-    let t155 = p.o4z * t5 * t7;
-    let t156 = t153 + t154 + t155;
-    let t157 = t77 * t91 + t7 * t8 * t40 + t92 * t106;
-    let t158 = t135 + t39 * t91 + t46 * t106;
-    let t159 = t7 * t9 * t40;
-    let t160 = t86 * t91 + t159 + t101 * t106;
-    let t161 = t46 * t160 - t101 * t158;
-    let t162 = t101 * t157 - t92 * t160;
-    let t163 = t92 * t158;
-    let t164 = t46 * t157;
-    let t165 = t163 - t164;
-    let t166 = t51 * t59 + t7 * t8 * t29 + t60 * t68;
-    let t167 = t7 * t9 * t29;
-    let t168 = t56 * t59 + t167 + t65 * t68;
-    let t169 = t7 * t9 * t148;
-    let t170 = t6 * t168 - t169;
-    let t171 = t7 * t9 * t166 - t7 * t8 * t168;
-    let t172 = t7 * t8 * t148;
-    let t173 = t6 * t166;
-    let t174 = t172 - t173;
-    let t175 = p.o6z * t6 * t8 - p.o4z * t4 * t9 - p.o4z * t5 * t6 * t8;
-    let t176 = t155 - p.o6z * t7;
-    let t177 = p.o4z * t4 * t8;
-    let t178 = p.o4z * t5 * t6 * t9;
-    let t179 = p.o6z * t6 * t9;
-    let t180 = t177 - t178 + t179;
-    let t181 = p.m2 * p.c2z * p.c2z * t0 * t1;
-    let t182 = p.i2xx * t0 * t1;
-    let t183 = p.i2zz * t0 * t1;
-    let t184 = t110 - t111 + t112 - t113;
-    let t185 = t108 * t184;
-    let t186 = p.c3z * t1 * t2;
-    let t187 = p.c3z * t0 * t3;
-    let t188 = t108 * t114;
-    let t189 = p.m3 * (2.0 * t185 + 2.0 * t109 * (-t14 - t186 - t187) + 2.0 * t188);
-    let t190 = p.i3xx * t13 * (t10 + t11);
-    let t191 = p.i3zz * (-t10 - t11) * t13;
-    let t192 = t126 - t123 - t124 - t125 - t127 - t128 - t129 + t130;
-    let t193 = t122 * t192;
-    let t194 = t122 * t131;
-    let t195 = p.m4 * (2.0 * t193 + 2.0 * t24 * t28 + 2.0 * t194);
-    let t196 = p.i4xx * t25 * (t17 - t18 - t19 - t20);
-    let t197 = p.i4zz * t21 * t25;
-    let t198 = t36 - t35 + t37 + t38;
-    let t199 = t121 * t198;
-    let t200 = t25 * t136;
-    let t201 = t24 * t46;
-    let t202 = t22 - t12 - t23;
-    let t203 = t28 * t198;
-    let t204 = t28 * t39 + t201 + t46 * t202 + t203;
-    let t205 = t199 - t200 - t21 * t204;
-    let t206 = t25 * t134;
-    let t207 = t24 * t45;
-    let t208 = t30 - t31 - t32 - t33;
-    let t209 = t28 * t208;
-    let t210 = t28 * t34 + t207 + t45 * t202 + t209;
-    let t211 = t121 * t208;
-    let t212 = t206 + t21 * t210 - t211;
-    let t213 = t136 * t208;
-    let t214 = t134 * t198;
-    let t215 = t213 + t45 * t204 - t214 - t46 * t210;
-    let t216 = p.m5 * (2.0 * t139 * t205 + 2.0 * t140 * t212 + 2.0 * t141 * t215);
-    let t217 = p.i5xx * t45 * t208;
-    let t218 = p.i5yy * t46 * t198;
-    let t219 = p.i5zz * t21 * t25;
-    let t220 = t160 * t198;
-    let t221 = t91 * t101;
-    let t222 = t78 + t79 + t80 - t81 + t82 - t83 - t84 - t85;
-    let t223 = t106 * t222;
-    let t224 = t22 - t12 - t23 + t87 + t88 + t89 - t90;
-    let t225 = t221 + t86 * t106 + t223 + t101 * t224;
-    let t226 = t158 * t222;
-    let t227 = t46 * t91;
-    let t228 = t106 * t198;
-    let t229 = t227 + t39 * t106 + t228 + t46 * t224;
-    let t230 = t220 + t46 * t225 - t226 - t101 * t229;
-    let t231 = t157 * t222;
-    let t232 = t91 * t92;
-    let t233 = t69 - t70 - t71 - t72 - t73 - t74 - t75 + t76;
-    let t234 = t106 * t233;
-    let t235 = t232 + t77 * t106 + t234 + t92 * t224;
-    let t236 = t160 * t233;
-    let t237 = t231 + t101 * t235 - t236 - t92 * t225;
-    let t238 = t158 * t233;
-    let t239 = t157 * t198;
-    let t240 = t238 + t92 * t229 - t239 - t46 * t235;
-    let t241 = p.m6 * (2.0 * t161 * t230 + 2.0 * t162 * t237 + 2.0 * t165 * t240);
-    let t242 = p.i6xx * t92 * t233;
-    let t243 = p.i6yy * t46 * t198;
-    let t244 = p.i6zz * t101 * t222;
-    let t245 = p.m3 * (2.0 * t185 + 2.0 * t188 + 2.0 * t109 * (-t186 - t187));
-    let t246 = -t26 - t27;
-    let t247 = p.m4 * (2.0 * t193 + 2.0 * t194 + 2.0 * t24 * t246);
-    let t248 = t116 - t115;
-    let t249 = t22 - t23;
-    let t250 = t201 + t203 + t39 * t246 + t46 * t249;
-    let t251 = t199 - t200 + t46 * t248 - t21 * t250;
-    let t252 = t207 + t209 + t34 * t246 + t45 * t249;
-    let t253 = t206 - t211 + t21 * t252 - t45 * t248;
-    let t254 = t213 - t214 + t45 * t250 - t46 * t252;
-    let t255 = p.m5 * (2.0 * t139 * t251 + 2.0 * t140 * t253 + 2.0 * t141 * t254);
-    let t256 = t103 - t26 - t27 - t102 + t104 + t105;
-    let t257 = t22 - t23 + t87 + t88 + t89 - t90;
-    let t258 = t221 + t223 + t86 * t256 + t101 * t257;
-    let t259 = t227 + t228 + t39 * t256 + t46 * t257;
-    let t260 = t220 - t226 + t46 * t258 - t101 * t259;
-    let t261 = t232 + t234 + t77 * t256 + t92 * t257;
-    let t262 = t231 - t236 + t101 * t261 - t92 * t258;
-    let t263 = t238 - t239 + t92 * t259 - t46 * t261;
-    let t264 = p.m6 * (2.0 * t161 * t260 + 2.0 * t162 * t262 + 2.0 * t165 * t263);
-    let t265 = p.m4 * (2.0 * t193 + 2.0 * t194);
-    let t266 = t201 + t203;
-    let t267 = t199 - t200 + t46 * t118 - t21 * t266;
-    let t268 = t207 + t209;
-    let t269 = t206 - t211 + t21 * t268 - t45 * t118;
-    let t270 = t213 - t214 + t45 * t266 - t46 * t268;
-    let t271 = p.m5 * (2.0 * t139 * t267 + 2.0 * t140 * t269 + 2.0 * t141 * t270);
-    let t272 = t103 - t102 + t104 + t105;
-    let t273 = t87 + t88 + t89 - t90;
-    let t274 = t221 + t223 + t86 * t272 + t101 * t273;
-    let t275 = t227 + t228 + t39 * t272 + t46 * t273;
-    let t276 = t220 - t226 + t46 * t274 - t101 * t275;
-    let t277 = t232 + t234 + t77 * t272 + t92 * t273;
-    let t278 = t231 - t236 + t101 * t277 - t92 * t274;
-    let t279 = t238 - t239 + t92 * t275 - t46 * t277;
-    let t280 = p.m6 * (2.0 * t161 * t276 + 2.0 * t162 * t278 + 2.0 * t165 * t279);
-    let t281 = t44 - t41 - t42 - t43;
-    let t282 = t24 * t208 - t133 + t28 * t281;
-    let t283 = t121 * t281 - t21 * t282;
-    let t284 = t138 - t137;
-    let t285 = t45 * t282 - t134 * t281;
-    let t286 = p.m5 * (2.0 * t139 * t283 + 2.0 * t140 * t284 + 2.0 * t141 * t285);
-    let t287 = p.i5xx * t45 * t46;
-    let t288 = p.i5yy * t46 * t281;
-    let t289 = t1 * t3 * t5 * t7 * t9 - t0 * t2 * t5 * t7 * t9 - t0 * t3 * t4 * t7 * t9
-        - t1 * t2 * t4 * t7 * t9;
-    let t290 = t91
-        * (t0 * t2 * t4 * t7 * t9 - t0 * t3 * t5 * t7 * t9 - t1 * t2 * t5 * t7 * t9
-            - t1 * t3 * t4 * t7 * t9) + t6 * t9 * t40 + t106 * t289;
-    let t291 = t91 * t208 - t133 + t106 * t281;
-    let t292 = t160 * t281 + t46 * t290 - t158 * t289 - t101 * t291;
-    let t293 = t1 * t3 * t5 * t7 * t8 - t0 * t2 * t5 * t7 * t8 - t0 * t3 * t4 * t7 * t8
-        - t1 * t2 * t4 * t7 * t8;
-    let t294 = t91
-        * (t0 * t2 * t4 * t7 * t8 - t0 * t3 * t5 * t7 * t8 - t1 * t2 * t5 * t7 * t8
-            - t1 * t3 * t4 * t7 * t8) + t6 * t8 * t40 + t106 * t293;
-    let t295 = t157 * t289 + t101 * t294 - t160 * t293 - t92 * t290;
-    let t296 = t158 * t293 + t92 * t291 - t157 * t281 - t46 * t294;
-    let t297 = p.m6 * (2.0 * t161 * t292 + 2.0 * t162 * t295 + 2.0 * t165 * t296);
-    let t298 = p.i6xx * t92 * t293;
-    let t299 = p.i6yy * t46 * t281;
-    let t300 = p.i6zz * t101 * t289;
-    let t301 = t164 - t163;
-    let t302 = t93 - t94 - t95 - t96 - t97 - t98 - t99 + t100;
-    let t303 = t91 * t222 - t159 + t106 * t302;
-    let t304 = t101 * t303 - t160 * t302;
-    let t305 = t158 * t302 - t46 * t303;
-    let t306 = p.m6 * (2.0 * t161 * t301 + 2.0 * t162 * t304 + 2.0 * t165 * t305);
-    let t307 = p.i6xx * t92 * t302;
-    let t308 = p.i6zz * t92 * t101;
-    let t309 = t107 * t184;
-    let t310 = t121 * t192;
-    let t311 = t122 * t132;
-    let t312 = p.i5xx * t7 * t208;
-    let t313 = p.i5yy * t6 * t198;
-    let t314 = p.i6xx * t7 * t8 * t233;
-    let t315 = p.i6yy * t6 * t198;
-    let t316 = p.i6zz * t7 * t9 * t222;
-    let t317 = p.m3 * (t309 + p.o3z * t2 * t114);
-    let t318 = -t119 - t120;
-    let t319 = p.m4 * (t310 + t311 + t122 * t248 + t131 * t318);
-    let t320 = t143 - t142;
-    let t321 = t145 - t146;
-    let t322 = p.m5
-        * (t152 * t251 + t139 * t320 + t156 * t253 + t140 * t321 + t141 * t318
-            + t132 * t254);
-    let t323 = t59 * t65;
-    let t324 = t16 - t66 - t67;
-    let t325 = t53 - t52 + t54 + t55;
-    let t326 = t68 * t325;
-    let t327 = t58 - t15 - t57;
-    let t328 = t323 + t56 * t324 + t326 + t65 * t327;
-    let t329 = -t153 - t154;
-    let t330 = t6 * t328 - t7 * t9 * t329;
-    let t331 = t59 * t60;
-    let t332 = t68 * (t47 + t48 + t49 - t50);
-    let t333 = t331 + t51 * t324 + t332 + t60 * t327;
-    let t334 = t7 * t9 * t333 - t7 * t8 * t328;
-    let t335 = t7 * t8 * t329 - t6 * t333;
-    let t336 = p.m6
-        * (t170 * t260 + t161 * t330 + t171 * t262 + t162 * t334 + t174 * t263
-            + t165 * t335);
-    let t337 = p.m4 * (t310 + t311 + t118 * t122 + t121 * t131);
-    let t338 = t143 - t142 - t144;
-    let t339 = t145 - t146 + t147;
-    let t340 = p.m5
-        * (t152 * t267 + t139 * t338 + t156 * t269 + t140 * t339 + t121 * t141
-            + t132 * t270);
-    let t341 = -t66 - t67;
-    let t342 = t58 - t57;
-    let t343 = t323 + t326 + t56 * t341 + t65 * t342;
-    let t344 = -t153 - t154 - t155;
-    let t345 = t6 * t343 - t7 * t9 * t344;
-    let t346 = t331 + t332 + t51 * t341 + t60 * t342;
-    let t347 = t7 * t9 * t346 - t7 * t8 * t343;
-    let t348 = t7 * t8 * t344 - t6 * t346;
-    let t349 = p.m6
-        * (t170 * t276 + t161 * t345 + t171 * t278 + t162 * t347 + t174 * t279
-            + t165 * t348);
-    let t350 = t149 + t150 + t151;
-    let t351 = p.m5
-        * (t152 * t283 + t139 * t156 + t156 * t284 + t140 * t350 + t132 * t285);
-    let t352 = p.i5xx * t6 * t45;
-    let t353 = p.i5xx * t7 * t46;
-    let t354 = p.i5yy * t7 * t46;
-    let t355 = p.i5yy * t6 * t281;
-    let t356 = t59 * (t2 * t5 * t7 * t9 + t3 * t4 * t7 * t9) + t6 * t9 * t29
-        + t68 * (t2 * t4 * t7 * t9 - t3 * t5 * t7 * t9);
-    let t357 = t142 - p.o3y * t7 - t143 + t144 - p.o5y * t7;
-    let t358 = t6 * t356 - t7 * t168 - t6 * t9 * t148 - t7 * t9 * t357;
-    let t359 = t59 * (t2 * t5 * t7 * t8 + t3 * t4 * t7 * t8) + t6 * t8 * t29
-        + t68 * (t2 * t4 * t7 * t8 - t3 * t5 * t7 * t8);
-    let t360 = t6 * t9 * t166 + t7 * t9 * t359 - t6 * t8 * t168 - t7 * t8 * t356;
-    let t361 = t6 * t8 * t148 + t7 * t8 * t357 + t7 * t166 - t6 * t359;
-    let t362 = p.m6
-        * (t170 * t292 + t161 * t358 + t171 * t295 + t162 * t360 + t174 * t296
-            + t165 * t361);
-    let t363 = p.i6xx * t6 * t8 * t92;
-    let t364 = p.i6xx * t7 * t8 * t293;
-    let t365 = p.i6yy * t7 * t46;
-    let t366 = p.i6yy * t6 * t281;
-    let t367 = p.i6zz * t6 * t9 * t101;
-    let t368 = p.i6zz * t7 * t9 * t289;
-    let t369 = t173 - t172;
-    let t370 = t59 * t325 - t167 + t68 * (t61 + t62 + t63 - t64);
-    let t371 = t7 * t9 * t370 + t7 * t9 * t168;
-    let t372 = -t169 - t6 * t370;
-    let t373 = p.m6
-        * (t170 * t301 + t161 * t369 + t171 * t304 + t162 * t371 + t174 * t305
-            + t165 * t372);
-    let t374 = p.i6xx * t7 * t9 * t92;
-    let t375 = p.i6xx * t7 * t8 * t302;
-    let t376 = p.i6zz * t7 * t8 * t101;
-    let t377 = p.i6zz * t7 * t9 * t92;
-    let t378 = p.m3 * p.c3z * t184;
-    let t379 = p.o4z * t5 * t192;
-    let t380 = p.m4 * (p.o4z * t4 * t122 - t379);
-    let t381 = p.m5
-        * (p.o4z * t5 * t7 * t212 - p.o4z * t5 * t6 * t205 + p.o4z * t4 * t215);
-    let t382 = p.m6 * (t175 * t230 + t176 * t237 + t180 * t240);
-    let t383 = p.m4 * (-t379 - p.o4z * t5 * t131);
-    let t384 = p.m5
-        * (p.o4z * t4 * t7 * t140 - p.o4z * t4 * t6 * t139 - p.o4z * t5 * t6 * t267
-            + p.o4z * t5 * t7 * t269 - p.o4z * t5 * t141 + p.o4z * t4 * t270);
-    let t385 = p.o4z * t5 * t9 - p.o4z * t4 * t6 * t8;
-    let t386 = -p.o4z * t4 * t6 * t9 - p.o4z * t5 * t8;
-    let t387 = p.m6
-        * (t175 * t276 + t161 * t385 + t176 * t278 + p.o4z * t4 * t7 * t162 + t180 * t279
-            + t165 * t386);
-    let t388 = p.m5
-        * (p.o4z * t5 * t7 * t139 - p.o4z * t5 * t6 * t283 + p.o4z * t5 * t6 * t140
-            + p.o4z * t5 * t7 * t284 + p.o4z * t4 * t285);
-    let t389 = p.o4z * t5 * t7 * t8 - p.o6z * t7 * t8;
-    let t390 = t151 - p.o6z * t6;
-    let t391 = p.o4z * t5 * t7 * t9 - p.o6z * t7 * t9;
-    let t392 = p.m6
-        * (t175 * t292 + t161 * t389 + t176 * t295 + t162 * t390 + t180 * t296
-            + t165 * t391);
-    let t393 = t178 - t177 - t179;
-    let t394 = p.m6
-        * (t175 * t301 + t161 * t393 + t176 * t304 + t180 * t305 + t165 * t175);
-    let t395 = p.m6
-        * (p.o6z * t6 * t8 * t230 - p.o6z * t7 * t237 + p.o6z * t6 * t9 * t240);
-    let t396 = p.m6
-        * (p.o6z * t6 * t8 * t260 - p.o6z * t7 * t262 + p.o6z * t6 * t9 * t263);
-    let t397 = p.m6
-        * (p.o6z * t6 * t8 * t292 - p.o6z * t7 * t8 * t161 - p.o6z * t6 * t162
-            - p.o6z * t7 * t295 - p.o6z * t7 * t9 * t165 + p.o6z * t6 * t9 * t296);
-    let t398 = p.m6
-        * (p.o6z * t6 * t8 * t301 - p.o6z * t6 * t9 * t161 - p.o6z * t7 * t304
-            + p.o6z * t6 * t8 * t165 + p.o6z * t6 * t9 * t305);
-    let t399 = p.i5zz * t25;
-    let t400 = p.i6xx * t9 * t233;
-    let t401 = p.i6zz * t8 * t222;
-    let t402 = p.i6xx * t8 * t92;
-    let t403 = p.i6xx * t9 * t302;
-    let t404 = p.i6zz * t9 * t101;
-    let t405 = p.i6zz * t8 * t92;
-    let t406 = p.i6yy * t1 * t2 * t5 * t7;
-    let t407 = p.i6yy * t1 * t3 * t4 * t7;
-    let t408 = p.i6yy * t0 * t2 * t4 * t7;
-    let t409 = p.i6yy * t0 * t3 * t5 * t7;
-    let t410 = p.i6yy * t0 * t2 * t5 * t6;
-    let t411 = p.i6yy * t0 * t3 * t4 * t6;
-    let t412 = p.i6yy * t1 * t2 * t4 * t6;
-    let t413 = p.i6yy * t1 * t3 * t5 * t6;
-    let t414 = p.m3 * (2.0 * p.o3z * p.o3z * t2 * t3 - 2.0 * p.o3z * t3 * t107);
-    let t415 = t132 * t318;
-    let t416 = p.m4 * (2.0 * t121 * t248 + 2.0 * t415);
-    let t417 = p.m5 * (2.0 * t415 + 2.0 * t152 * t320 + 2.0 * t156 * t321);
-    let t418 = p.m6 * (2.0 * t170 * t330 + 2.0 * t171 * t334 + 2.0 * t174 * t335);
-    let t419 = t121 * t132;
-    let t420 = p.m4 * (2.0 * t118 * t121 + 2.0 * t419);
-    let t421 = p.m5 * (2.0 * t419 + 2.0 * t152 * t338 + 2.0 * t156 * t339);
-    let t422 = p.m6 * (2.0 * t170 * t345 + 2.0 * t171 * t347 + 2.0 * t174 * t348);
-    let t423 = p.m5 * (2.0 * t152 * t156 + 2.0 * t156 * t350);
-    let t424 = p.i5xx * t6 * t7;
-    let t425 = p.i5yy * t6 * t7;
-    let t426 = p.m6 * (2.0 * t170 * t358 + 2.0 * t171 * t360 + 2.0 * t174 * t361);
-    let t427 = p.i6xx * t6 * t7 * t8 * t8;
-    let t428 = p.i6yy * t6 * t7;
-    let t429 = p.i6zz * t6 * t7 * t9 * t9;
-    let t430 = p.m6 * (2.0 * t170 * t369 + 2.0 * t171 * t371 + 2.0 * t174 * t372);
-    let t431 = p.i6xx * t7 * t7 * t8 * t9;
-    let t432 = p.i6zz * t7 * t7 * t8 * t9;
-    let t433 = p.o4z * t4 * t318;
-    let t434 = p.o4z * t5 * t132;
-    let t435 = p.m4 * (-p.o4z * t5 * t118 - t434);
-    let t436 = p.m5
-        * (p.o4z * t4 * t121 - t434 - p.o4z * t4 * t6 * t152 - p.o4z * t5 * t6 * t338
-            + p.o4z * t4 * t7 * t156 + p.o4z * t5 * t7 * t339);
-    let t437 = p.m6
-        * (t175 * t345 + t170 * t385 + t176 * t347 + p.o4z * t4 * t7 * t171 + t180 * t348
-            + t174 * t386);
-    let t438 = p.m5 * (p.o4z * t5 * t7 * t152 + p.o4z * t5 * t7 * t350);
-    let t439 = p.m6
-        * (t175 * t358 + t170 * t389 + t176 * t360 + t171 * t390 + t180 * t361
-            + t174 * t391);
-    let t440 = p.m6
-        * (t175 * t369 + t170 * t393 + t176 * t371 + t180 * t372 + t174 * t175);
-    let t441 = p.m6
-        * (p.o6z * t6 * t8 * t330 - p.o6z * t7 * t334 + p.o6z * t6 * t9 * t335);
-    let t442 = p.m6
-        * (p.o6z * t6 * t8 * t358 - p.o6z * t7 * t8 * t170 - p.o6z * t6 * t171
-            - p.o6z * t7 * t360 - p.o6z * t7 * t9 * t174 + p.o6z * t6 * t9 * t361);
-    let t443 = p.m6
-        * (p.o6z * t6 * t8 * t369 - p.o6z * t6 * t9 * t170 - p.o6z * t7 * t371
-            + p.o6z * t6 * t8 * t174 + p.o6z * t6 * t9 * t372);
-    let t444 = p.i6xx * t7 * t9 * t9;
-    let t445 = p.i6xx * t7 * t8 * t8;
-    let t446 = p.i6zz * t7 * t9 * t9;
-    let t447 = p.i6zz * t7 * t8 * t8;
-    let t448 = p.i6yy * t7;
-    let t449 = p.i6xx * t6 * t7;
-    let t450 = p.i6xx * t6 * t7 * t9 * t9;
-    let t451 = p.i6xx * t8 * t9;
-    let t452 = p.i6zz * t8 * t9;
-    let t453 = t183 - t181 - t182 + 0.5 * t189 + t190 + t191 + 0.5 * t195 + t196 + t197
-        + 0.5 * t216 + t217 + t218 + t219 + 0.5 * t241 + t242 + t243 + t244;
-    let t454 = t190 + t191 + t196 + t197 + t217 + t218 + t219 + t242 + t243 + t244
-        + 0.5 * t245 + 0.5 * t247 + 0.5 * t255 + 0.5 * t264;
-    let t455 = t196 + t197 + t217 + t218 + t219 + t242 + t243 + t244 + 0.5 * t265
-        + 0.5 * t271 + 0.5 * t280;
-    let t456 = 0.5 * t286 + t287 + t288 + 0.5 * t297 + t298 + t299 + t300;
-    let t457 = 0.5 * t306 + t307 + t308;
-    let t458 = t312 + t313 + t314 + t315 + t316 + 0.5 * t317 + 0.5 * t319 + 0.5 * t322
-        + 0.5 * t336 + 0.5 * t378 + 0.5 * t380 + 0.5 * t381 + 0.5 * t382;
-    let t459 = t312 + t313 + t314 + t315 + t316 + 0.5 * t337 + 0.5 * t340 + 0.5 * t349
-        + 0.5 * t395;
-    let t460 = 0.5 * t351 + 0.5 * t352 + 0.5 * t353 - 0.5 * t354 + 0.5 * t355
-        + 0.5 * t362 + 0.5 * t363 + 0.5 * t364 - 0.5 * t365 + 0.5 * t366 + 0.5 * t367
-        + 0.5 * t368 + 0.5 * t399 - 0.5 * t400 + 0.5 * t401;
-    let t461 = 0.5 * t373 - 0.5 * t374 + 0.5 * t375 + 0.5 * t376 + 0.5 * t377
-        + 0.5 * t406 + 0.5 * t407 - 0.5 * t408 + 0.5 * t409;
-    let t462 = t312 + t313 + t314 + t315 + t316 + 0.5 * t383 + 0.5 * t384 + 0.5 * t387
-        + 0.5 * t396;
-    let t463 = 0.5 * t352 + 0.5 * t353 - 0.5 * t354 + 0.5 * t355 + 0.5 * t363
-        + 0.5 * t364 - 0.5 * t365 + 0.5 * t366 + 0.5 * t367 + 0.5 * t368 + 0.5 * t388
-        + 0.5 * t392 + 0.5 * t399 - 0.5 * t400 + 0.5 * t401;
-    let t464 = 0.5 * t375 - 0.5 * t374 + 0.5 * t376 + 0.5 * t377 + 0.5 * t394
-        + 0.5 * t406 + 0.5 * t407 - 0.5 * t408 + 0.5 * t409;
-    let t465 = 0.5 * t352 + 0.5 * t353 - 0.5 * t354 + 0.5 * t355 + 0.5 * t363
-        + 0.5 * t364 - 0.5 * t365 + 0.5 * t366 + 0.5 * t367 + 0.5 * t368 + 0.5 * t397
-        + 0.5 * t399 - 0.5 * t400 + 0.5 * t401;
-    let t466 = 0.5 * t375 - 0.5 * t374 + 0.5 * t376 + 0.5 * t377 + 0.5 * t398
-        + 0.5 * t406 + 0.5 * t407 - 0.5 * t408 + 0.5 * t409;
-    let t467 = 0.5 * t405 - 0.5 * t402 - 0.5 * t403 - 0.5 * t404 - 0.5 * t410
-        - 0.5 * t411 - 0.5 * t412 + 0.5 * t413;
-    let t468 = 0.5 * t317 + 0.5 * t319 + 0.5 * t322 + 0.5 * t336 - 0.5 * t378
-        - 0.5 * t380 - 0.5 * t381 - 0.5 * t382;
-    let t469 = 0.5 * t337 + 0.5 * t340 + 0.5 * t349 - 0.5 * t395;
-    let t470 = 0.5 * t351 + 0.5 * t352 + 0.5 * t353 - 0.5 * t354 + 0.5 * t355
-        + 0.5 * t362 + 0.5 * t363 + 0.5 * t364 - 0.5 * t365 + 0.5 * t366 + 0.5 * t367
-        + 0.5 * t368 - 0.5 * t399 + 0.5 * t400 - 0.5 * t401;
-    let t471 = 0.5 * t373 - 0.5 * t374 + 0.5 * t375 + 0.5 * t376 + 0.5 * t377
-        - 0.5 * t406 - 0.5 * t407 + 0.5 * t408 - 0.5 * t409;
-    let t472 = 0.5 * t414 + 0.5 * t416 + 0.5 * t417 + 0.5 * t418;
-    let t473 = 0.5 * t420 + 0.5 * t421 + 0.5 * t422;
-    let t474 = 0.5 * t423 + t424 - t425 + 0.5 * t426 + t427 - t428 + t429;
-    let t475 = 0.5 * t430 - t431 + t432;
-    let t476 = 0.5 * t435 + 0.5 * t436 + 0.5 * t437 + 0.5 * t441;
-    let t477 = t424 - t425 + t427 - t428 + t429 + 0.5 * t438 + 0.5 * t439;
-    let t478 = dq5 * t477;
-    let t479 = t432 - t431 + 0.5 * t440;
-    let t480 = dq6 * t479;
-    let t481 = t424 - t425 + t427 - t428 + t429 + 0.5 * t442;
-    let t482 = dq5 * t481;
-    let t483 = t432 - t431 + 0.5 * t443;
-    let t484 = dq6 * t483;
-    let t485 = dq5 * (p.i6zz * t6 * t8 * t9 - p.i6xx * t6 * t8 * t9);
-    let t486 = 0.5 * t444 - 0.5 * t445 - 0.5 * t446 + 0.5 * t447 - 0.5 * t448;
-    let t487 = dq6 * t486;
-    let t488 = dq5 * t486;
-    let t489 = 0.5 * t378 - 0.5 * t317 - 0.5 * t319 - 0.5 * t322 - 0.5 * t336
-        + 0.5 * t380 + 0.5 * t381 + 0.5 * t382;
-    let t490 = 0.5 * t383 + 0.5 * t384 + 0.5 * t387 - 0.5 * t396;
-    let t491 = 0.5 * t352 + 0.5 * t353 - 0.5 * t354 + 0.5 * t355 + 0.5 * t363
-        + 0.5 * t364 - 0.5 * t365 + 0.5 * t366 + 0.5 * t367 + 0.5 * t368 + 0.5 * t388
-        + 0.5 * t392 - 0.5 * t399 + 0.5 * t400 - 0.5 * t401;
-    let t492 = 0.5 * t375 - 0.5 * t374 + 0.5 * t376 + 0.5 * t377 + 0.5 * t394
-        - 0.5 * t406 - 0.5 * t407 + 0.5 * t408 - 0.5 * t409;
-    let t493 = 0.5 * t435 + 0.5 * t436 + 0.5 * t437 - 0.5 * t441;
-    let t494 = dq4 * p.o4z * p.o6z * p.m6 * t4;
-    let t495 = t424 - t425 - t428 + t429 + t449 - t450;
-    let t496 = dq5 * t495;
-    let t497 = t432 - t431;
-    let t498 = dq6 * t497;
-    let t499 = dq3 * p.o4z * p.o6z * p.m6 * t4;
-    let t500 = dq3 * t495;
-    let t501 = dq4 * t495;
-    let t502 = dq3 * t497;
-    let t503 = dq4 * t497;
-    let t504 = 0.5 * t395 - 0.5 * t337 - 0.5 * t340 - 0.5 * t349;
-    let t505 = 0.5 * t396 - 0.5 * t383 - 0.5 * t384 - 0.5 * t387;
-    let t506 = 0.5 * t352 + 0.5 * t353 - 0.5 * t354 + 0.5 * t355 + 0.5 * t363
-        + 0.5 * t364 - 0.5 * t365 + 0.5 * t366 + 0.5 * t367 + 0.5 * t368 + 0.5 * t397
-        - 0.5 * t399 + 0.5 * t400 - 0.5 * t401;
-    let t507 = 0.5 * t375 - 0.5 * t374 + 0.5 * t376 + 0.5 * t377 + 0.5 * t398
-        - 0.5 * t406 - 0.5 * t407 + 0.5 * t408 - 0.5 * t409;
-    let t508 = 0.5 * t441 - 0.5 * t435 - 0.5 * t436 - 0.5 * t437;
-    let t509 = 0.5 * t354 - 0.5 * t351 - 0.5 * t352 - 0.5 * t353 - 0.5 * t355
-        - 0.5 * t362 - 0.5 * t363 - 0.5 * t364 + 0.5 * t365 - 0.5 * t366 - 0.5 * t367
-        - 0.5 * t368 + 0.5 * t399 - 0.5 * t400 + 0.5 * t401;
-    let t510 = 0.5 * t354 - 0.5 * t352 - 0.5 * t353 - 0.5 * t355 - 0.5 * t363
-        - 0.5 * t364 + 0.5 * t365 - 0.5 * t366 - 0.5 * t367 - 0.5 * t368 - 0.5 * t388
-        - 0.5 * t392 + 0.5 * t399 - 0.5 * t400 + 0.5 * t401;
-    let t511 = 0.5 * t354 - 0.5 * t352 - 0.5 * t353 - 0.5 * t355 - 0.5 * t363
-        - 0.5 * t364 + 0.5 * t365 - 0.5 * t366 - 0.5 * t367 - 0.5 * t368 - 0.5 * t397
-        + 0.5 * t399 - 0.5 * t400 + 0.5 * t401;
-    let t512 = 0.5 * t405 - 0.5 * t402 - 0.5 * t403 - 0.5 * t404 + 0.5 * t410
-        + 0.5 * t411 + 0.5 * t412 - 0.5 * t413;
-    let t513 = t425 - t424 - t427 + t428 - t429 - 0.5 * t438 - 0.5 * t439;
-    let t514 = t425 - t424 - t427 + t428 - t429 - 0.5 * t442;
-    let t515 = 0.5 * t444 - 0.5 * t445 - 0.5 * t446 + 0.5 * t447 + 0.5 * t448;
-    let t516 = dq6 * t515;
-    let t517 = t425 - t424 + t428 - t429 - t449 + t450;
-    let t518 = dq3 * t517;
-    let t519 = dq4 * t517;
-    let t520 = t451 - t452;
-    let t521 = 0.5 * t374 - 0.5 * t373 - 0.5 * t375 - 0.5 * t376 - 0.5 * t377
-        + 0.5 * t406 + 0.5 * t407 - 0.5 * t408 + 0.5 * t409;
-    let t522 = 0.5 * t374 - 0.5 * t375 - 0.5 * t376 - 0.5 * t377 - 0.5 * t394
-        + 0.5 * t406 + 0.5 * t407 - 0.5 * t408 + 0.5 * t409;
-    let t523 = 0.5 * t374 - 0.5 * t375 - 0.5 * t376 - 0.5 * t377 - 0.5 * t398
-        + 0.5 * t406 + 0.5 * t407 - 0.5 * t408 + 0.5 * t409;
-    let t524 = 0.5 * t402 + 0.5 * t403 + 0.5 * t404 - 0.5 * t405 - 0.5 * t410
-        - 0.5 * t411 - 0.5 * t412 + 0.5 * t413;
-    let t525 = t431 - t432 - 0.5 * t440;
-    let t526 = t431 - t432 - 0.5 * t443;
-    let t527 = 0.5 * t445 - 0.5 * t444 + 0.5 * t446 - 0.5 * t447 - 0.5 * t448;
-    let t528 = dq5 * t527;
-    let t529 = t431 - t432;
-    let t530 = dq3 * t529;
-    let t531 = dq4 * t529;
+    let t10 = t2 * t5;
+    let t11 = t3 * t4;
+    let t12 = -t10 - t11;
+    let t13 = t2 * t4;
+    let t14 = t3 * t5;
+    let t15 = t13 - t14;
+    let t16 = t14 - t13;
+    let t17 = t1 * t12;
+    let t18 = t0 * t16;
+    let t19 = t1 * t15;
+    let t20 = t0 * t12;
+    let t21 = t1 * t16;
+    let t22 = p.o2y + p.o3y + p.o5y;
+    let t23 = t5 * t6 * t8;
+    let t24 = t4 * t9;
+    let t25 = -t23 - t24;
+    let t26 = t5 * t6 * t9;
+    let t27 = t4 * t8;
+    let t28 = t27 - t26;
+    let t29 = t4 * t6 * t8;
+    let t30 = t5 * t9;
+    let t31 = t30 - t29;
+    let t32 = t4 * t6 * t9;
+    let t33 = t5 * t8;
+    let t34 = -t32 - t33;
+    let t35 = t2 * t25;
+    let t36 = t3 * t31;
+    let t37 = t35 + t36;
+    let t38 = t3 * t25;
+    let t39 = t2 * t31;
+    let t40 = p.o3z * t2;
+    let t41 = p.m3 * p.c3z * p.c3z;
+    let t42 = p.o6z * p.o6z * p.m6;
+    let t43 = t9 * t9;
+    let t44 = p.i6zz * t9 * t9;
+    let t45 = p.i5xx - p.i5yy - p.i6yy + t44 + p.i6xx * (1.0 - t43);
+    let t46 = t7 * t7 * t45;
+    let t47 = 2.0 * t43 - 1.0;
+    let t48 = p.i6xx * t47;
+    let t49 = 1.0 - 2.0 * t43;
+    let t50 = p.i6zz * t49;
+    let t51 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t42 + t46 + t48 + t50;
+    let t52 = t5 * t51;
+    let t53 = p.i6zz - p.i6xx;
+    let t54 = t4 * t6 * t8 * t9 * t53;
+    let t55 = p.o4z * p.o6z * p.m6;
+    let t56 = t52 + 2.0 * t54 + t55;
+    let t57 = t4 * t51;
+    let t58 = p.i6xx - p.i6zz;
+    let t59 = t5 * t6 * t8 * t9 * t58;
+    let t60 = t57 + 2.0 * t59;
+    let t61 = t3 * t60;
+    let t62 = 2.0 * t2 * t56 + 2.0 * t61 + p.o3z * p.o6z * p.m6;
+    let t63 = p.i5yy - p.i5xx + p.i6yy - t44 + p.i6xx * (t43 - 1.0);
+    let t64 = t7 * t7 * t63;
+    let t65 = p.i6xx * t49;
+    let t66 = p.i6zz * t47;
+    let t67 = p.i4xx - p.i4zz + p.i5xx - p.i5zz + t42 + t64 + t65 + t66;
+    let t68 = t5 * t67;
+    let t69 = t4 * t6 * t8 * t9 * t58;
+    let t70 = t68 - t55 + 2.0 * t69;
+    let t71 = t2 * t60;
+    let t72 = t3 * t70 + t71;
+    let t73 = t0 * t62 + 2.0 * t1 * t72;
+    let t74 = -p.m4 - p.m5 - p.m6;
+    let t75 = p.o4z * p.o4z * t74;
+    let t76 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t41 + t42 + t64 + t65
+        + t66 + t75;
+    let t77 = p.m3 * p.c3z;
+    let t78 = p.o4z * t74 - t77;
+    let t79 = p.o4z * p.o6z * p.m6 * t4;
+    let t80 = t6 * t8 * t9 * t53 + t79;
+    let t81 = t3 * t80;
+    let t82 = t2 * t76 + p.o3z * t78 + 2.0 * t81;
+    let t83 = p.m4 + p.m5 + p.m6;
+    let t84 = p.o4z * t83;
+    let t85 = p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t41 - t42 + t46 + t48
+        + t50 + p.o4z * p.o4z * t83;
+    let t86 = t2 * t80;
+    let t87 = p.o3z * p.o6z * p.m6 * t4;
+    let t88 = t3 * t85 + 2.0 * t86 + t87;
+    let t89 = t5 * t73 + t0 * t82 + t1 * t88;
+    let t90 = t52 + 2.0 * t54 + p.o6z * p.m6 * (p.o4z + t40);
+    let t91 = p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx - p.i5zz
+        - p.m2 * p.c2z * p.c2z - t41 + t42 + t64 + t65 + t66 + t75 + 2.0 * t5 * t90
+        + p.o3z * (p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6) + 2.0 * t2 * t78);
+    let t92 = p.o6z * p.m6 * (-p.o4z - t40);
+    let t93 = t68 + t92;
+    let t94 = t5 * t5;
+    let t95 = p.i6xx * (1.0 - 2.0 * t94) + p.i6zz * (2.0 * t94 - 1.0);
+    let t96 = t4 * t93 + t6 * t8 * t9 * t95;
+    let t97 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t41 + t42 + t64 + t65
+        + t66 + t75 + 2.0 * t5 * t56;
+    let t98 = t4 * t67;
+    let t99 = t5 * t6 * t8 * t9 * t53;
+    let t100 = t98 + 2.0 * t99;
+    let t101 = t6 * t8 * t9 * t58 - t79 + t5 * t100;
+    let t102 = p.m3 + p.m4 + p.m5 + p.m6;
+    let t103 = p.o5y * (p.m5 + p.m6);
+    let t104 = t4 * t6 * t45;
+    let t105 = t5 * t8 * t9 * t53;
+    let t106 = t104 + t105;
+    let t107 = -p.o2y - p.o3y - p.o5y;
+    let t108 = p.o6z * p.m6 * t5 * t107;
+    let t109 = p.o4z * (t103 + p.o2y * t83 + p.o3y * t83) + t7 * t106 + t108
+        + p.m3 * p.c3z * (p.o2y + p.o3y);
+    let t110 = t2 * t109;
+    let t111 = t4 * t8 * t9 * t53;
+    let t112 = t5 * t6 * t63 + t111;
+    let t113 = p.o6z * p.m6 * t4 * t107;
+    let t114 = t7 * t112 + t113;
+    let t115 = t3 * t114;
+    let t116 = t3 * t109;
+    let t117 = t5 * t6 * t45;
+    let t118 = t117 + t4 * t8 * t9 * t58;
+    let t119 = t7 * t118 + p.o6z * p.m6 * t4 * t22;
+    let t120 = t2 * t5 * t45;
+    let t121 = t3 * t4 * t45;
+    let t122 = t120 + t121;
+    let t123 = t2 * t4 * t45;
+    let t124 = t123 + t3 * t5 * t63;
+    let t125 = t0 * t122 + t1 * t124;
+    let t126 = t10 + t11;
+    let t127 = t18 + t1 * t126;
+    let t128 = p.i6xx * (t17 + t0 * t15) + p.i6zz * t127;
+    let t129 = t3 * t5 * t107;
+    let t130 = t2 * t5 * t107;
+    let t131 = t3 * t4 * t107;
+    let t132 = t23 + t24;
+    let t133 = t3 * t132;
+    let t134 = t39 + t133;
+    let t135 = t2 * t132;
+    let t136 = t29 - t30;
+    let t137 = t3 * t136;
+    let t138 = t135 + t137;
+    let t139 = t2 * t136;
+    let t140 = t38 + t139;
+    let t141 = t20 + t21;
+    let t142 = t0 * (2.0 * t3 * t89 + t1 * t91 + 2.0 * t0 * t96);
+    let t143 = t1
+        * (2.0 * t3 * (t5 * (2.0 * t0 * t72 - t1 * t62) - t1 * t82 + t0 * t88) + t0 * t91
+            - 2.0 * t1 * t96);
+    let t144 = p.o3z * p.o6z * p.m6 * t3 * t5;
+    let t145 = t1
+        * (2.0 * t2 * t89
+            + 2.0 * t3
+                * (t5 * (t0 * (2.0 * t71 - 2.0 * t3 * t56) + 2.0 * t1 * (t2 * t70 - t61))
+                    + t0 * (2.0 * t86 - t3 * t76) + t1 * (t2 * t85 - 2.0 * t81))
+            + t1 * (-2.0 * t144 - 2.0 * p.o3z * t3 * t78)
+            + 2.0 * p.o3z * p.o6z * p.m6 * t0 * t3 * t4);
+    let t146 = t2 * (t3 * t97 - 2.0 * t87 + 2.0 * t2 * t101);
+    let t147 = t3 * (t2 * t97 - 2.0 * t3 * t101);
+    let t148 = p.o3z * t3 * (t77 + t84);
+    let t149 = t57 - 2.0 * t99;
+    let t150 = 2.0 * t69 - t52;
+    let t151 = t98 - 2.0 * t59;
+    let t152 = p.o3z * p.o6z * p.m6 * t5;
+    let t153 = t5 * t149;
+    let t154 = t1
+        * (2.0 * t3
+            * (t4 * t73
+                + t5
+                    * (t0 * (2.0 * t2 * t149 + 2.0 * t3 * t150)
+                        + 2.0 * t1 * (t3 * t151 + t2 * t150))
+                - 2.0 * p.o4z * p.o6z * p.m6 * t0 * t3 * t5
+                + t1 * (-2.0 * p.o4z * p.o6z * p.m6 * t2 * t5 - t152))
+            + t1 * (2.0 * t4 * t90 + 2.0 * t153)
+            + 2.0 * t0
+                * (t4 * t4 * t67 - t5 * t93
+                    + t6 * t8 * t9 * (4.0 * p.i6zz * t4 * t5 - 4.0 * p.i6xx * t4 * t5)));
+    let t155 = t3
+        * (2.0 * t152 + t3 * (2.0 * t153 + 2.0 * t4 * t56)
+            + 2.0 * t2
+                * (p.o4z * p.o6z * p.m6 * t5 + t4 * t100 + t5 * (2.0 * t54 - t68)));
+    let t156 = t4 * (t68 + 2.0 * t69 + 2.0 * t92);
+    let t157 = t5 * t151;
+    let t158 = 2.0 * t5 * t6 * t7 * t45 - 2.0 * t4 * t7 * t8 * t9 * t53;
+    let t159 = 2.0 * t4 * t6 * t7 * t45 - 2.0 * t5 * t7 * t8 * t9 * t58;
+    let t160 = 2.0 * t5 * t6 * t7 * t63 - 2.0 * t4 * t7 * t8 * t9 * t58;
+    let t161 = 2.0 * t6 * t7 * t63 + 2.0 * t5 * t158;
+    let t162 = t1
+        * (2.0 * t3
+            * (t5
+                * (t0 * (2.0 * t2 * t158 + 2.0 * t3 * t159)
+                    + 2.0 * t1 * (t3 * t160 + t2 * t159))
+                + t0 * (2.0 * t2 * t6 * t7 * t63 - 2.0 * t3 * t7 * t8 * t9 * t53)
+                + t1 * (2.0 * t3 * t6 * t7 * t45 - 2.0 * t2 * t7 * t8 * t9 * t53))
+            + t1 * t161
+            + 2.0 * t0 * (2.0 * t4 * t5 * t6 * t7 * t63 - t7 * t8 * t9 * t95));
+    let t163 = t3
+        * (t3 * t161
+            + 2.0 * t2
+                * (t5 * (2.0 * t4 * t6 * t7 * t63 - 2.0 * t5 * t7 * t8 * t9 * t53)
+                    - t7 * t8 * t9 * t58));
+    let t164 = t5 * t160;
+    let t165 = p.i6xx * t8 * t9;
+    let t166 = p.i6zz * t8 * t9;
+    let t167 = 2.0 * t166 - 2.0 * t165;
+    let t168 = 4.0 * t165 - 4.0 * t166 + t7 * t7 * t167;
+    let t169 = t5 * t168 - 2.0 * t4 * t6 * t9 * t9 * t53 + 2.0 * t4 * t6 * t8 * t8 * t53;
+    let t170 = t4 * t168 - 2.0 * t5 * t6 * t9 * t9 * t58 + 2.0 * t5 * t6 * t8 * t8 * t58;
+    let t171 = 2.0 * t165 - 2.0 * t166;
+    let t172 = t7 * t7 * t171;
+    let t173 = 4.0 * t166 - 4.0 * t165 + t172;
+    let t174 = t5 * t173 - 2.0 * t4 * t6 * t9 * t9 * t58 + 2.0 * t4 * t6 * t8 * t8 * t58;
+    let t175 = t6 * t8 * t8 * t53 - t6 * t9 * t9 * t53;
+    let t176 = 4.0 * t166 - 4.0 * t165 + t172 + 2.0 * t5 * t169;
+    let t177 = t1
+        * (2.0 * t3
+            * (t5
+                * (t0 * (2.0 * t2 * t169 + 2.0 * t3 * t170)
+                    + 2.0 * t1 * (t3 * t174 + t2 * t170))
+                + t0 * (t2 * t173 + 2.0 * t3 * t175)
+                + t1 * (t3 * t168 + 2.0 * t2 * t175)) + t1 * t176
+            + 2.0 * t0 * (t4 * t5 * t173 - t6 * t9 * t9 * t95 + t6 * t8 * t8 * t95));
+    let t178 = t3
+        * (t3 * t176
+            + 2.0 * t2
+                * (t6 * t8 * t8 * t58 - t6 * t9 * t9 * t58
+                    + t5
+                        * (t4 * t173 - 2.0 * t5 * t6 * t9 * t9 * t53
+                            + 2.0 * t5 * t6 * t8 * t8 * t53)));
+    let t179 = t5 * t174;
+    let t180 = t1 * (t116 + t2 * t119);
+    let t181 = t1 * (t2 * t114 - t116);
+    let t182 = t0 * (t110 - t3 * t119);
+    let t183 = t113 + t7 * (t111 - t117);
+    let t184 = t1 * (t2 * t183 + t3 * (t7 * (t4 * t6 * t63 - t105) - t108));
+    let t185 = t0
+        * (t3 * t183
+            + t2 * (t7 * (t104 - t5 * t8 * t9 * t58) - p.o6z * p.m6 * t5 * t22));
+    let t186 = t6 * t106 - t4 * t7 * t7 * t45;
+    let t187 = t1 * (t2 * t186 + t3 * (t6 * t112 - t5 * t7 * t7 * t63));
+    let t188 = t0 * (t3 * t186 + t2 * (t6 * t118 - t5 * t7 * t7 * t45));
+    let t189 = t4 * t6 * t167 - t5 * t9 * t9 * t53 + t5 * t8 * t8 * t53;
+    let t190 = t1
+        * (t2 * t7 * t189
+            + t3 * t7 * (t5 * t6 * t171 - t4 * t9 * t9 * t53 + t4 * t8 * t8 * t53));
+    let t191 = t0
+        * (t3 * t7 * t189
+            + t2 * t7 * (t5 * t6 * t167 - t4 * t9 * t9 * t58 + t4 * t8 * t8 * t58));
+    let t192 = t0 * (t110 + t115);
+    let t193 = t0 * t126;
+    let t194 = t193 - t21;
+    let t195 = p.i6zz * t194;
+    let t196 = t7
+        * (t6 * (t0 * t124 - t1 * t122) + t8 * t9 * (p.i6xx * (t20 - t19) + t195));
+    let t197 = p.o6z * p.m6 * (t0 * (t130 + t131) - t1 * (t2 * t4 * t22 + t129));
+    let t198 = t0 * (t123 - t3 * t5 * t45);
+    let t199 = t19 + t193;
+    let t200 = p.i6zz * t199;
+    let t201 = t8 * t9 * (p.i6xx * t141 + t200);
+    let t202 = t7 * (t6 * (t198 + t1 * (t2 * t5 * t63 - t121)) + t201);
+    let t203 = t1 * (t2 * t4 * t107 - t129);
+    let t204 = p.o6z * p.m6 * (t0 * (t130 - t3 * t4 * t22) + t203);
+    let t205 = t6 * (t6 * t125 + t8 * t9 * t128);
+    let t206 = t7 * t7 * t125;
+    let t207 = t7
+        * (t6
+            * (t0 * (t2 * t5 * t167 + t3 * t4 * t167)
+                + t1 * (t2 * t4 * t167 + t3 * t5 * t171)) - t9 * t9 * t128
+            + t8 * t8 * t128);
+    let t208 = t1 * t37;
+    let t209 = t0 * t134;
+    let t210 = t1 * t138;
+    let t211 = t0 * t140;
+    let t212 = t9 * (p.i6xx * (t209 - t208) + p.i6zz * (t211 - t210));
+    let t213 = p.i5zz * t194;
+    let t214 = t9
+        * (p.i6xx * (t0 * (t39 - t38) + t1 * (t135 - t36))
+            + p.i6zz * (t0 * (t139 - t133) + t1 * (t35 - t137)));
+    let t215 = p.i5zz * t199;
+    let t216 = t9 * (p.i6xx * (t209 + t210) + p.i6zz * (t208 + t211));
+    let t217 = t2 * t5 * t7 * t8;
+    let t218 = t3 * t4 * t7 * t8;
+    let t219 = t2 * t4 * t7 * t8;
+    let t220 = t3 * t5 * t7 * t8;
+    let t221 = t8 * (p.i6xx * (t0 * t37 + t1 * t134) + p.i6zz * (t0 * t138 + t1 * t140));
+    let t222 = t26 - t27;
+    let t223 = t32 + t33;
+    let t224 = t9
+        * (p.i6xx * (t0 * (t2 * t222 + t3 * t223) + t1 * (t3 * t28 + t2 * t223))
+            + p.i6zz * (t0 * (t2 * t28 + t3 * t34) + t1 * (t2 * t34 + t3 * t222)));
+    let t225 = p.i6yy * t7 * (t18 - t17);
+    let t226 = p.i6yy * t7 * t127;
+    let t227 = p.i6yy * t6 * t141;
+    let t228 = p.o6z * p.m6 * t2 * t4;
+    let t229 = -2.0 * t3 * (t77 + t84 - p.o6z * p.m6 * t5) - 2.0 * t228;
+    let t230 = p.o3z * (2.0 * p.o6z * p.m6 * t3 * t5 - 2.0 * t228);
+    let t231 = t7 * t9 * t9 * t53;
+    let t232 = t7 * t8 * t8 * t53;
+    let t233 = p.i6yy * t7;
+    let t234 = 0.5 * t142 + 0.5 * t143;
+    let t235 = t144 + 0.5 * t145 + 0.5 * t146 + 0.5 * t147 - t148;
+    let t236 = 0.5 * t154 + 0.5 * t155 + 0.5 * t156 + 0.5 * t157;
+    let t237 = 0.5 * t162 + 0.5 * t163 + 0.5 * t164;
+    let t238 = t165 - t166 + 0.5 * t177 + 0.5 * t178 + 0.5 * t179;
+    let t239 = 0.5 * t181 - 0.5 * t180 + 0.5 * t182 + 0.5 * t192;
+    let t240 = 0.5 * t184 + 0.5 * t185 + 0.5 * t196 + 0.5 * t197;
+    let t241 = 0.5 * t187 + 0.5 * t188 + 0.5 * t195 + 0.5 * t212 + 0.5 * t213;
+    let t242 = 0.5 * t190 + 0.5 * t191 + 0.5 * t225;
+    let t243 = 0.5 * t184 + 0.5 * t185 + 0.5 * t202 + 0.5 * t204;
+    let t244 = 0.5 * t187 + 0.5 * t188 + 0.5 * t200 + 0.5 * t214 + 0.5 * t215;
+    let t245 = 0.5 * t190 + 0.5 * t191 + 0.5 * t226;
+    let t246 = 0.5 * t200 + 0.5 * t205 - 0.5 * t206 + 0.5 * t215 + 0.5 * t216;
+    let t247 = 0.5 * t207 + 0.5 * t226;
+    let t248 = 0.5 * t221 + 0.5 * t224 + 0.5 * t227;
+    let t249 = 0.5 * t180 + 0.5 * t181 + 0.5 * t182 - 0.5 * t192;
+    let t250 = 0.5 * t184 + 0.5 * t185 - 0.5 * t196 - 0.5 * t197;
+    let t251 = 0.5 * t187 + 0.5 * t188 - 0.5 * t195 - 0.5 * t212 - 0.5 * t213;
+    let t252 = 0.5 * t190 + 0.5 * t191 - 0.5 * t225;
+    let t253 = 0.5 * t230 - t79;
+    let t254 = dq5 * t6 * t7 * t45;
+    let t255 = dq6 * t7 * t7 * t167;
+    let t256 = dq2 * p.o3z * t229;
+    let t257 = p.o3z * p.o6z * p.m6 * t16 - t79;
+    let t258 = dq2 * t6 * t7 * t45;
+    let t259 = dq3 * t6 * t7 * t45;
+    let t260 = dq4 * t6 * t7 * t45;
+    let t261 = dq5 * t6 * t8 * t9 * t53;
+    let t262 = 0.5 * t232 - 0.5 * t231 - 0.5 * t233;
+    let t263 = dq6 * t262;
+    let t264 = dq2 * t7 * t7 * t167;
+    let t265 = dq3 * t7 * t7 * t167;
+    let t266 = dq4 * t7 * t7 * t167;
+    let t267 = dq5 * t262;
+    let t268 = 0.5 * t192 - 0.5 * t180 - 0.5 * t181 - 0.5 * t182;
+    let t269 = 0.5 * t184 + 0.5 * t185 - 0.5 * t202 - 0.5 * t204;
+    let t270 = 0.5 * t187 + 0.5 * t188 - 0.5 * t200 - 0.5 * t214 - 0.5 * t215;
+    let t271 = 0.5 * t190 + 0.5 * t191 - 0.5 * t226;
+    let t272 = dq4 * p.o4z * p.o6z * p.m6 * t4;
+    let t273 = dq2 * p.o4z * p.o6z * p.m6 * t4;
+    let t274 = dq3 * p.o4z * p.o6z * p.m6 * t4;
+    let t275 = 0.5 * t196 - 0.5 * t184 - 0.5 * t185 + 0.5 * t197;
+    let t276 = 0.5 * t202 - 0.5 * t184 - 0.5 * t185 + 0.5 * t204;
+    let t277 = 0.5 * t205 - 0.5 * t200 - 0.5 * t206 - 0.5 * t215 - 0.5 * t216;
+    let t278 = 0.5 * t207 - 0.5 * t226;
+    let t279 = 0.5 * t195 - 0.5 * t187 - 0.5 * t188 + 0.5 * t212 + 0.5 * t213;
+    let t280 = 0.5 * t200 - 0.5 * t187 - 0.5 * t188 + 0.5 * t214 + 0.5 * t215;
+    let t281 = 0.5 * t200 - 0.5 * t205 + 0.5 * t206 + 0.5 * t215 + 0.5 * t216;
+    let t282 = 0.5 * t221 + 0.5 * t224 - 0.5 * t227;
+    let t283 = 0.5 * t232 - 0.5 * t231 + 0.5 * t233;
+    let t284 = dq6 * t283;
+    let t285 = t165 - t166;
+    let t286 = 0.5 * t225 - 0.5 * t190 - 0.5 * t191;
+    let t287 = 0.5 * t226 - 0.5 * t190 - 0.5 * t191;
+    let t288 = 0.5 * t226 - 0.5 * t207;
+    let t289 = 0.5 * t227 - 0.5 * t221 - 0.5 * t224;
+    let t290 = 0.5 * t231 - 0.5 * t232 - 0.5 * t233;
+    let t291 = dq5 * t290;
     [
         [
-            dq2 * t453 + dq3 * t454 + dq4 * t455 + dq5 * t456 + dq6 * t457,
-            dq1 * t453
+            dq2 * t234 + dq3 * t235 + dq4 * t236 + dq5 * t237 + dq6 * t238,
+            dq1 * t234
                 + dq2
-                    * (p.o2y * p.m2 * p.c2z * t0 + p.m3 * (t309 + p.o3z * t3 * t108)
-                        + p.m4 * (t310 + t311)
-                        + p.m5 * (t152 * t205 + t156 * t212 + t132 * t215) + t312 + t313
-                        + p.m6 * (t170 * t230 + t171 * t237 + t174 * t240) + t314 + t315
-                        + t316) + dq3 * t458 + dq4 * t459 + dq5 * t460 + dq6 * t461,
-            dq1 * t454 + dq2 * t458
-                + dq3
-                    * (t312 + t313 + t314 + t315 + t316 + t378 + t380
-                        + p.m5
-                            * (p.o4z * t5 * t7 * t253 - p.o4z * t5 * t6 * t251
-                                + p.o4z * t4 * t254)
-                        + p.m6 * (t175 * t260 + t176 * t262 + t180 * t263)) + dq4 * t462
-                + dq5 * t463 + dq6 * t464,
-            dq1 * t455 + dq2 * t459 + dq3 * t462
+                    * (t0
+                        * (t110 + t115 + p.o3z * (p.o3y * t102 + t103 + p.o2y * t102)
+                            + p.o2y * p.m2 * p.c2z) - t180) + dq3 * t239 + dq4 * t240
+                + dq5 * t241 + dq6 * t242,
+            dq1 * t235 + dq2 * t239 + dq3 * (t181 + t182) + dq4 * t243 + dq5 * t244
+                + dq6 * t245,
+            dq1 * t236 + dq2 * t240 + dq3 * t243
                 + dq4
-                    * (t312 + t313 + t314 + t315 + t316
-                        + p.m6
-                            * (p.o6z * t6 * t8 * t276 - p.o6z * t7 * t278
-                                + p.o6z * t6 * t9 * t279)) + dq5 * t465 + dq6 * t466,
-            dq1 * t456 + dq2 * t460 + dq3 * t463 + dq4 * t465
-                + dq5 * (p.i6zz * t8 * t289 - p.i6xx * t9 * t293) + dq6 * t467,
-            dq1 * t457 + dq2 * t461 + dq3 * t464 + dq4 * t466 + dq5 * t467,
+                    * (t7 * (t201 + t6 * (t198 + t1 * (t3 * t4 * t63 - t120)))
+                        + p.o6z * p.m6 * (t203 + t0 * (t131 - t2 * t5 * t22)))
+                + dq5 * t246 + dq6 * t247,
+            dq1 * t237 + dq2 * t241 + dq3 * t244 + dq4 * t246
+                + dq5 * t9
+                    * (p.i6xx * (t0 * (t217 + t218) + t1 * (t219 - t220))
+                        + p.i6zz * (t0 * (-t217 - t218) + t1 * (t220 - t219)))
+                + dq6 * t248,
+            dq1 * t238 + dq2 * t242 + dq3 * t245 + dq4 * t247 + dq5 * t248,
         ],
         [
-            dq1
-                * (t181 + t182 - t183 - 0.5 * t189 - t190 - t191 - 0.5 * t195 - t196
-                    - t197 - 0.5 * t216 - t217 - t218 - t219 - 0.5 * t241 - t242 - t243
-                    - t244) + dq3 * t468 + dq4 * t469 + dq5 * t470 + dq6 * t471,
-            dq3 * t472 + dq4 * t473 + dq5 * t474 + dq6 * t475,
-            dq1 * t468 + dq2 * t472
+            dq1 * (-0.5 * t142 - 0.5 * t143) + dq3 * t249 + dq4 * t250 + dq5 * t251
+                + dq6 * t252,
+            0.5 * dq3 * p.o3z * t229 + dq4 * t253 + t254 + 0.5 * t255,
+            t254 + 0.5 * t255 + dq1 * t249 + 0.5 * t256
                 + dq3
-                    * (p.m4 * (t433 - p.o4z * t5 * t248) - p.o3z * p.m3 * p.c3z * t3
-                        + p.m5 * (t433 - p.o4z * t5 * t6 * t320 + p.o4z * t5 * t7 * t321)
-                        + p.m6 * (t175 * t330 + t176 * t334 + t180 * t335)) + dq4 * t476
-                + t478 + t480,
-            dq1 * t469 + dq2 * t473 + dq3 * t476
-                + dq4 * p.m6
-                    * (p.o6z * t6 * t8 * t345 - p.o6z * t7 * t347
-                        + p.o6z * t6 * t9 * t348) + t482 + t484,
-            dq1 * t470 + dq2 * t474 + dq3 * t477 + dq4 * t481 + t485 + t487,
-            dq1 * t471 + dq2 * t475 + dq3 * t479 + dq4 * t483 + t488,
+                    * (p.o3z * (p.o6z * p.m6 * t16 - p.m3 * p.c3z * t3)
+                        - p.o3z * p.o4z * t3 * t83) + dq4 * t257,
+            t254 + 0.5 * t255 + dq1 * t250 + dq2 * t253 + dq3 * t257
+                + dq4 * p.o6z * p.m6 * (p.o3z * t16 - p.o4z * t4),
+            dq1 * t251 + t258 + t259 + t260 + t261 + t263,
+            dq1 * t252 + 0.5 * t264 + 0.5 * t265 + 0.5 * t266 + t267,
         ],
         [
-            dq1
-                * (-t190 - t191 - t196 - t197 - t217 - t218 - t219 - t242 - t243 - t244
-                    - 0.5 * t245 - 0.5 * t247 - 0.5 * t255 - 0.5 * t264) + dq2 * t489
-                + dq4 * t490 + dq5 * t491 + dq6 * t492,
-            t478 + t480 + dq1 * t489
-                + dq2 * (-0.5 * t414 - 0.5 * t416 - 0.5 * t417 - 0.5 * t418)
-                + dq4 * t493,
-            t496 - t494 + t498,
-            t496 - t494 + t498 + dq1 * t490 + dq2 * t493 - t499,
-            t485 + t487 + dq1 * t491 + dq2 * t477 + t500 + t501,
-            t488 + dq1 * t492 + dq2 * t479 + t502 + t503,
+            dq1 * (t148 - t144 - 0.5 * t145 - 0.5 * t146 - 0.5 * t147) + dq2 * t268
+                + dq4 * t269 + dq5 * t270 + dq6 * t271,
+            t254 + 0.5 * t255 - 0.5 * t256 + dq1 * t268 - t272,
+            t254 + 0.5 * t255 - t272,
+            t254 + 0.5 * t255 - t272 + dq1 * t269 - t273 - t274,
+            t258 + t259 + t260 + t261 + t263 + dq1 * t270,
+            0.5 * t264 + 0.5 * t265 + 0.5 * t266 + t267 + dq1 * t271,
         ],
         [
-            dq1
-                * (-t196 - t197 - t217 - t218 - t219 - t242 - t243 - t244 - 0.5 * t265
-                    - 0.5 * t271 - 0.5 * t280) + dq2 * t504 + dq3 * t505 + dq5 * t506
-                + dq6 * t507,
-            t482 + t484 + dq1 * t504 + dq2 * (-0.5 * t420 - 0.5 * t421 - 0.5 * t422)
-                + dq3 * t508,
-            t496 + t498 + t499 + dq1 * t505 + dq2 * t508,
-            t496 + t498,
-            t485 + t487 + t500 + t501 + dq1 * t506 + dq2 * t481,
-            t488 + t502 + t503 + dq1 * t507 + dq2 * t483,
+            dq1 * (-0.5 * t154 - 0.5 * t155 - 0.5 * t156 - 0.5 * t157) + dq2 * t275
+                + dq3 * t276 + dq5 * t277 + dq6 * t278,
+            t254 + 0.5 * t255 + t274 + dq1 * t275 + dq2 * (t79 - 0.5 * t230),
+            t254 + 0.5 * t255 + t273 + t274 + dq1 * t276,
+            t254 + 0.5 * t255,
+            t258 + t259 + t260 + t261 + t263 + dq1 * t277,
+            0.5 * t264 + 0.5 * t265 + 0.5 * t266 + t267 + dq1 * t278,
         ],
         [
-            dq1 * (-0.5 * t286 - t287 - t288 - 0.5 * t297 - t298 - t299 - t300)
-                + dq2 * t509 + dq3 * t510 + dq4 * t511 + dq6 * t512,
-            dq1 * t509
-                + dq2 * (t425 - 0.5 * t423 - t424 - 0.5 * t426 - t427 + t428 - t429)
-                + dq3 * t513 + dq4 * t514 + t516,
-            t516 + dq1 * t510 + dq2 * t513 + t518 + t519,
-            t516 + t518 + t519 + dq1 * t511 + dq2 * t514,
-            dq6 * t520,
-            dq1 * t512 + dq2 * t515 + dq3 * t515 + dq4 * t515 + dq5 * t520,
+            dq1 * (-0.5 * t162 - 0.5 * t163 - 0.5 * t164) + dq2 * t279 + dq3 * t280
+                + dq4 * t281 + dq6 * t282,
+            dq1 * t279 - t258 - t259 - t260 + t284,
+            t284 - t258 - t259 - t260 + dq1 * t280,
+            t284 - t258 - t259 - t260 + dq1 * t281,
+            dq6 * t285,
+            dq1 * t282 + dq2 * t283 + dq3 * t283 + dq4 * t283 + dq5 * t285,
         ],
         [
-            dq1 * (-0.5 * t306 - t307 - t308) + dq2 * t521 + dq3 * t522 + dq4 * t523
-                + dq5 * t524,
-            dq1 * t521 + dq2 * (t431 - 0.5 * t430 - t432) + dq3 * t525 + dq4 * t526
-                + t528,
-            t528 + dq1 * t522 + dq2 * t525 + t530 + t531,
-            t528 + t530 + t531 + dq1 * t523 + dq2 * t526,
-            dq1 * t524 + dq2 * t527 + dq3 * t527 + dq4 * t527 + dq5 * (t452 - t451),
+            dq1 * (t166 - t165 - 0.5 * t177 - 0.5 * t178 - 0.5 * t179) + dq2 * t286
+                + dq3 * t287 + dq4 * t288 + dq5 * t289,
+            dq1 * t286 - 0.5 * t264 - 0.5 * t265 - 0.5 * t266 + t291,
+            t291 - 0.5 * t264 - 0.5 * t265 - 0.5 * t266 + dq1 * t287,
+            t291 - 0.5 * t264 - 0.5 * t265 - 0.5 * t266 + dq1 * t288,
+            dq1 * t289 + dq2 * t290 + dq3 * t290 + dq4 * t290 + dq5 * (t166 - t165),
             0.0,
         ],
     ]
@@ -1075,27 +796,21 @@ pub fn gravity(p: &Params, q: &[f64; DOF]) -> [f64; DOF] {
     let t3 = q3.sin();
     let t4 = q4.cos();
     let t5 = q4.sin();
-    let t6 = p.o3z * t0;
-    let t7 = p.o4z * t1 * t3;
-    let t8 = p.o4z * t0 * t2;
-    let t9 = t7 - t6 - t8;
-    let t10 = p.g * p.o6z * p.m6 * t0 * t2 * t5;
-    let t11 = p.g * p.o6z * p.m6 * t0 * t3 * t4;
-    let t12 = p.g * p.o6z * p.m6 * t1 * t2 * t4;
-    let t13 = p.g * p.o6z * p.m6 * t1 * t3 * t5;
+    let t6 = p.m3 * p.c3z;
+    let t7 = p.o6z * p.m6 * t5;
+    let t8 = p.g * t2 * (p.o4z * (-p.m4 - p.m5 - p.m6) - t6 + t7);
+    let t9 = t1
+        * (p.g * t3 * (t6 + p.o4z * (p.m4 + p.m5 + p.m6) - t7)
+            + p.g * p.o6z * p.m6 * t2 * t4);
     [
         0.0,
-        p.g * p.m3 * (p.c3z * (t1 * t3 - t0 * t2) - t6) - p.g * p.m2 * p.c2z * t0
-            + p.g * p.m4 * t9 + p.g * p.m5 * t9
-            + p.g * p.m6
-                * (t7 - t6 - t8 + p.o6z * t0 * t2 * t5 + p.o6z * t0 * t3 * t4
-                    + p.o6z * t1 * t2 * t4 - p.o6z * t1 * t3 * t5),
-        p.g * p.m3 * p.c3z * t1 * t3 - p.g * p.m3 * p.c3z * t0 * t2
-            - p.g * p.o4z * p.m4 * t0 * t2 + p.g * p.o4z * p.m4 * t1 * t3
-            - p.g * p.o4z * p.m5 * t0 * t2 + p.g * p.o4z * p.m5 * t1 * t3
-            - p.g * p.o4z * p.m6 * t0 * t2 + p.g * p.o4z * p.m6 * t1 * t3 + t10 + t11
-            + t12 - t13,
-        t10 + t11 + t12 - t13,
+        t0
+            * (t8
+                + p.g
+                    * (p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6) + p.o6z * p.m6 * t3 * t4
+                        - p.m2 * p.c2z)) + t9,
+        t9 + t0 * (t8 + p.g * p.o6z * p.m6 * t3 * t4),
+        p.g * p.o6z * p.m6 * (t1 * (t2 * t4 - t3 * t5) + t0 * (t2 * t5 + t3 * t4)),
         0.0,
         0.0,
     ]
@@ -1126,830 +841,565 @@ pub fn state_matrices(
     let t7 = q5.sin();
     let t8 = q6.cos();
     let t9 = q6.sin();
-    let t10 = t1 * t2;
-    let t11 = t0 * t3;
+    let t10 = t2 * t5;
+    let t11 = t3 * t4;
     let t12 = -t10 - t11;
-    let t13 = p.o3z * t0;
-    let t14 = t1 * t3 - t0 * t2;
-    let t15 = p.o3z * t1;
-    let t16 = p.o4z * t3;
-    let t17 = p.o4z * t2;
-    let t18 = t0 * t2 * t4;
-    let t19 = t0 * t3 * t5;
-    let t20 = t1 * t2 * t5;
-    let t21 = t1 * t3 * t4;
-    let t22 = t19 - t18 + t20 + t21;
-    let t23 = p.o4z * t1 * t3;
-    let t24 = p.o4z * t0 * t2;
-    let t25 = t13 - t23 + t24;
-    let t26 = t0 * t2 * t5 + t0 * t3 * t4 + t1 * t2 * t4 - t1 * t3 * t5;
-    let t27 = p.o4z * t0 * t3;
-    let t28 = p.o4z * t1 * t2;
-    let t29 = -t15 - t27 - t28;
-    let t30 = p.o3y + p.o5y;
-    let t31 = t0 * t2 * t4 * t6;
-    let t32 = t0 * t3 * t5 * t6;
-    let t33 = t1 * t2 * t5 * t6;
-    let t34 = t1 * t3 * t4 * t6;
-    let t35 = t32 - t31 + t33 + t34;
-    let t36 = t0 * t2 * t4 * t7;
-    let t37 = t0 * t3 * t5 * t7;
-    let t38 = t1 * t2 * t5 * t7;
-    let t39 = t1 * t3 * t4 * t7;
-    let t40 = t36 - t37 - t38 - t39;
-    let t41 = p.o2y + p.o3y + p.o5y;
-    let t42 = t0 * t2 * t5 * t6;
-    let t43 = t0 * t3 * t4 * t6;
-    let t44 = t1 * t2 * t4 * t6;
-    let t45 = t1 * t3 * t5 * t6;
-    let t46 = t42 + t43 + t44 - t45;
-    let t47 = t1 * t3 * t5 * t7 - t0 * t2 * t5 * t7 - t0 * t3 * t4 * t7
-        - t1 * t2 * t4 * t7;
-    let t48 = t2 * t4 * t9;
-    let t49 = t2 * t5 * t6 * t8;
-    let t50 = t3 * t4 * t6 * t8;
-    let t51 = t3 * t5 * t9;
-    let t52 = t51 - t48 - t49 - t50;
-    let t53 = t2 * t4 * t8;
-    let t54 = t2 * t5 * t6 * t9;
-    let t55 = t3 * t4 * t6 * t9;
-    let t56 = t3 * t5 * t8;
-    let t57 = t53 - t54 - t55 - t56;
-    let t58 = p.o6z * t2 * t4;
-    let t59 = p.o6z * t3 * t5;
-    let t60 = t16 + t58 - t59;
-    let t61 = t2 * t5 * t9 - t2 * t4 * t6 * t8 + t3 * t4 * t9 + t3 * t5 * t6 * t8;
-    let t62 = t2 * t4 * t6 * t9;
-    let t63 = t2 * t5 * t8;
-    let t64 = t3 * t4 * t8;
-    let t65 = t3 * t5 * t6 * t9;
-    let t66 = t65 - t62 - t63 - t64;
-    let t67 = p.o6z * t3 * t4;
-    let t68 = p.o6z * t2 * t5;
-    let t69 = p.o3z + t17 - t67 - t68;
-    let t70 = t0 * t2 * t4 * t6 * t8;
-    let t71 = t0 * t2 * t5 * t9;
-    let t72 = t0 * t3 * t4 * t9;
-    let t73 = t0 * t3 * t5 * t6 * t8;
-    let t74 = t1 * t2 * t4 * t9;
-    let t75 = t1 * t2 * t5 * t6 * t8;
-    let t76 = t1 * t3 * t4 * t6 * t8;
-    let t77 = t1 * t3 * t5 * t9;
-    let t78 = t71 - t70 + t72 + t73 + t74 + t75 + t76 - t77;
-    let t79 = t0 * t2 * t4 * t6 * t9;
-    let t80 = t0 * t2 * t5 * t8;
-    let t81 = t0 * t3 * t4 * t8;
-    let t82 = t0 * t3 * t5 * t6 * t9;
-    let t83 = t1 * t2 * t4 * t8;
-    let t84 = t1 * t2 * t5 * t6 * t9;
-    let t85 = t1 * t3 * t4 * t6 * t9;
-    let t86 = t1 * t3 * t5 * t8;
-    let t87 = t82 - t79 - t80 - t81 - t83 + t84 + t85 + t86;
-    let t88 = p.o6z * t0 * t2 * t5;
-    let t89 = p.o6z * t0 * t3 * t4;
-    let t90 = p.o6z * t1 * t2 * t4;
-    let t91 = p.o6z * t1 * t3 * t5;
-    let t92 = t13 - t23 + t24 - t88 - t89 - t90 + t91;
-    let t93 = t0 * t2 * t4 * t9 + t0 * t2 * t5 * t6 * t8 + t0 * t3 * t4 * t6 * t8
-        - t0 * t3 * t5 * t9 + t1 * t2 * t4 * t6 * t8 - t1 * t2 * t5 * t9
-        - t1 * t3 * t4 * t9 - t1 * t3 * t5 * t6 * t8;
-    let t94 = t0 * t2 * t4 * t8;
-    let t95 = t0 * t2 * t5 * t6 * t9;
-    let t96 = t0 * t3 * t4 * t6 * t9;
-    let t97 = t0 * t3 * t5 * t8;
-    let t98 = t1 * t2 * t4 * t6 * t9;
-    let t99 = t1 * t2 * t5 * t8;
-    let t100 = t1 * t3 * t4 * t8;
-    let t101 = t1 * t3 * t5 * t6 * t9;
-    let t102 = t95 - t94 + t96 + t97 + t98 + t99 + t100 - t101;
-    let t103 = p.o6z * t0 * t2 * t4;
-    let t104 = p.o6z * t0 * t3 * t5;
-    let t105 = p.o6z * t1 * t2 * t5;
-    let t106 = p.o6z * t1 * t3 * t4;
-    let t107 = t104 - t15 - t27 - t28 - t103 + t105 + t106;
-    let t108 = p.c3z + p.o3z * t2;
-    let t109 = p.o2y * t0 * t3 + p.o2y * t1 * t2 + p.o3y * t0 * t3 + p.o3y * t1 * t2;
-    let t110 = t13 + p.c3z * t0 * t2 - p.c3z * t1 * t3;
-    let t111 = p.o2y * t0 * t2;
-    let t112 = p.o2y * t1 * t3;
-    let t113 = p.o3y * t0 * t2;
-    let t114 = p.o3y * t1 * t3;
-    let t115 = t112 - t111 - t113 + t114;
-    let t116 = p.o3z * t2 * t4;
-    let t117 = p.o3z * t3 * t5;
-    let t118 = p.o4z * t4;
-    let t119 = t117 - t116 - t118;
-    let t120 = p.o3z * t2 * t5;
-    let t121 = p.o3z * t3 * t4;
-    let t122 = -t120 - t121 - p.o4z * t5;
-    let t123 = p.o2y * t0 * t2 * t4 - p.o2y * t0 * t3 * t5 - p.o2y * t1 * t2 * t5
-        - p.o2y * t1 * t3 * t4 + p.o3y * t0 * t2 * t4 - p.o3y * t0 * t3 * t5
-        - p.o3y * t1 * t2 * t5 - p.o3y * t1 * t3 * t4;
-    let t124 = p.o2y * t0 * t2 * t5;
-    let t125 = p.o2y * t0 * t3 * t4;
-    let t126 = p.o2y * t1 * t2 * t4;
-    let t127 = p.o2y * t1 * t3 * t5;
-    let t128 = p.o3y * t0 * t2 * t5;
-    let t129 = p.o3y * t0 * t3 * t4;
-    let t130 = p.o3y * t1 * t2 * t4;
-    let t131 = p.o3y * t1 * t3 * t5;
-    let t132 = t124 + t125 + t126 - t127 + t128 + t129 + t130 - t131;
-    let t133 = t116 - t117 + t118;
-    let t134 = t133 * t133;
-    let t135 = p.o4z * t4 * t133;
-    let t136 = t7 * t41;
-    let t137 = t25 * t35 + t136 + t29 * t46;
-    let t138 = t6 * t41;
-    let t139 = t25 * t40 + t138 + t29 * t47;
-    let t140 = t47 * t122;
-    let t141 = t22 * t139;
-    let t142 = t140 - t141;
-    let t143 = t22 * t137 - t46 * t122;
-    let t144 = t46 * t139 - t47 * t137;
-    let t145 = p.o3z * t2 * t4 * t6;
-    let t146 = p.o3z * t3 * t5 * t6;
-    let t147 = p.o4z * t4 * t6;
-    let t148 = p.o3z * t2 * t4 * t7;
-    let t149 = p.o3z * t3 * t5 * t7;
-    let t150 = p.o4z * t4 * t7;
-    let t151 = p.o3y * t6 + t148 - t149 + t150 + p.o5y * t6;
-    let t152 = p.o3z * t2 * t5 * t6;
-    let t153 = p.o3z * t3 * t4 * t6;
-    let t154 = p.o4z * t5 * t6;
-    let t155 = -t152 - t153 - t154;
-    let t156 = p.o3z * t2 * t5 * t7;
-    let t157 = p.o3z * t3 * t4 * t7;
-    let t158 = p.o4z * t5 * t7;
-    let t159 = t156 + t157 + t158;
-    let t160 = p.i5xx * t7 * t46;
-    let t161 = p.i5yy * t6 * t47;
-    let t162 = p.i5xx * t7 * t7;
-    let t163 = p.i5yy * t6 * t6;
-    let t164 = t78 * t92 + t7 * t8 * t41 + t93 * t107;
-    let t165 = t138 + t40 * t92 + t47 * t107;
-    let t166 = t7 * t9 * t41;
-    let t167 = t87 * t92 + t166 + t102 * t107;
-    let t168 = t47 * t167 - t102 * t165;
-    let t169 = t102 * t164 - t93 * t167;
-    let t170 = t93 * t165;
-    let t171 = t47 * t164;
-    let t172 = t170 - t171;
-    let t173 = t52 * t60 + t7 * t8 * t30 + t61 * t69;
-    let t174 = t7 * t9 * t30;
-    let t175 = t57 * t60 + t174 + t66 * t69;
-    let t176 = t7 * t9 * t151;
-    let t177 = t6 * t175 - t176;
-    let t178 = t7 * t9 * t173 - t7 * t8 * t175;
-    let t179 = t7 * t8 * t151;
-    let t180 = t6 * t173;
-    let t181 = t179 - t180;
-    let t182 = p.o6z * t6 * t8 - p.o4z * t4 * t9 - p.o4z * t5 * t6 * t8;
-    let t183 = t158 - p.o6z * t7;
-    let t184 = p.o4z * t4 * t8;
-    let t185 = p.o4z * t5 * t6 * t9;
-    let t186 = p.o6z * t6 * t9;
-    let t187 = t184 - t185 + t186;
-    let t188 = p.i6yy * t6;
-    let t189 = p.i6xx * t7 * t8 * t93;
-    let t190 = p.i6yy * t6 * t47;
-    let t191 = p.i6zz * t7 * t9 * t102;
-    let t192 = p.i6xx * t7 * t7 * t8 * t8;
-    let t193 = p.i6yy * t6 * t6;
-    let t194 = p.i6zz * t7 * t7 * t9 * t9;
-    let t195 = p.i6xx * t7 * t8 * t9;
-    let t196 = p.i6zz * t7 * t8 * t9;
-    let t197 = p.o2y * p.m2 * p.c2z * t1 + p.m3 * (t108 * t109 + p.o3z * t3 * t115)
-        + p.m4 * (t122 * t123 + t132 * t133)
-        + p.m5 * (t142 * t155 + t143 * t159 + t133 * t144) + t160 + t161
-        + p.m6 * (t168 * t177 + t169 * t178 + t172 * t181) + t189 + t190 + t191;
-    let t198 = p.m3 * p.c3z * t109 + p.m4 * (p.o4z * t4 * t132 - p.o4z * t5 * t123)
-        + t160 + t161
-        + p.m5 * (p.o4z * t5 * t7 * t143 - p.o4z * t5 * t6 * t142 + p.o4z * t4 * t144)
-        + t189 + t190 + t191 + p.m6 * (t168 * t182 + t169 * t183 + t172 * t187);
-    let t199 = t160 + t161 + t189 + t190 + t191
-        + p.m6 * (p.o6z * t6 * t8 * t168 - p.o6z * t7 * t169 + p.o6z * t6 * t9 * t172);
-    let t200 = p.i5zz * t22 - p.i6xx * t9 * t93 + p.i6zz * t8 * t102;
-    let t201 = p.i6yy * t1 * t3 * t5 * t7 - p.i6yy * t0 * t2 * t5 * t7
-        - p.i6yy * t0 * t3 * t4 * t7 - p.i6yy * t1 * t2 * t4 * t7;
-    let t202 = p.o4z * p.o6z * p.m6 * t5;
-    let t203 = p.i5yy * t7 * t7;
-    let t204 = p.o6z * p.o6z * p.m6;
-    let t205 = p.i6xx * t7 * t7;
-    let t206 = p.i6xx * t7 * t7 * t9 * t9;
-    let t207 = p.i6yy * t7 * t7;
-    let t208 = p.m2 * p.c2z * p.c2z * t0 * t1;
-    let t209 = p.i2xx * t0 * t1;
-    let t210 = p.i2zz * t0 * t1;
-    let t211 = t111 - t112 + t113 - t114;
-    let t212 = t109 * t211;
-    let t213 = p.c3z * t1 * t2;
-    let t214 = p.c3z * t0 * t3;
-    let t215 = t109 * t115;
-    let t216 = p.m3 * (2.0 * t212 + 2.0 * t110 * (-t15 - t213 - t214) + 2.0 * t215);
-    let t217 = p.i3xx * t14 * (t10 + t11);
-    let t218 = p.i3zz * t12 * t14;
-    let t219 = t127 - t124 - t125 - t126 - t128 - t129 - t130 + t131;
-    let t220 = t123 * t219;
-    let t221 = t123 * t132;
-    let t222 = p.m4 * (2.0 * t220 + 2.0 * t25 * t29 + 2.0 * t221);
-    let t223 = p.i4xx * t26 * (t18 - t19 - t20 - t21);
-    let t224 = p.i4zz * t22 * t26;
-    let t225 = t37 - t36 + t38 + t39;
-    let t226 = t122 * t225;
-    let t227 = t26 * t139;
-    let t228 = t25 * t47;
-    let t229 = t23 - t13 - t24;
-    let t230 = t29 * t225;
-    let t231 = t29 * t40 + t228 + t47 * t229 + t230;
-    let t232 = t226 - t227 - t22 * t231;
-    let t233 = t26 * t137;
-    let t234 = t25 * t46;
-    let t235 = t31 - t32 - t33 - t34;
-    let t236 = t29 * t235;
-    let t237 = t29 * t35 + t234 + t46 * t229 + t236;
-    let t238 = t122 * t235;
-    let t239 = t233 + t22 * t237 - t238;
-    let t240 = t139 * t235;
-    let t241 = t137 * t225;
-    let t242 = t240 + t46 * t231 - t241 - t47 * t237;
-    let t243 = p.m5 * (2.0 * t142 * t232 + 2.0 * t143 * t239 + 2.0 * t144 * t242);
-    let t244 = p.i5xx * t46 * t235;
-    let t245 = p.i5yy * t47 * t225;
-    let t246 = p.i5zz * t22 * t26;
-    let t247 = t167 * t225;
-    let t248 = t92 * t102;
-    let t249 = t79 + t80 + t81 - t82 + t83 - t84 - t85 - t86;
-    let t250 = t107 * t249;
-    let t251 = t23 - t13 - t24 + t88 + t89 + t90 - t91;
-    let t252 = t248 + t87 * t107 + t250 + t102 * t251;
-    let t253 = t165 * t249;
-    let t254 = t47 * t92;
-    let t255 = t107 * t225;
-    let t256 = t254 + t40 * t107 + t255 + t47 * t251;
-    let t257 = t247 + t47 * t252 - t253 - t102 * t256;
-    let t258 = t164 * t249;
-    let t259 = t92 * t93;
-    let t260 = t70 - t71 - t72 - t73 - t74 - t75 - t76 + t77;
-    let t261 = t107 * t260;
-    let t262 = t259 + t78 * t107 + t261 + t93 * t251;
-    let t263 = t167 * t260;
-    let t264 = t258 + t102 * t262 - t263 - t93 * t252;
-    let t265 = t165 * t260;
-    let t266 = t164 * t225;
-    let t267 = t265 + t93 * t256 - t266 - t47 * t262;
-    let t268 = p.m6 * (2.0 * t168 * t257 + 2.0 * t169 * t264 + 2.0 * t172 * t267);
-    let t269 = p.i6xx * t93 * t260;
-    let t270 = p.i6yy * t47 * t225;
-    let t271 = p.i6zz * t102 * t249;
-    let t272 = p.m3 * (2.0 * t212 + 2.0 * t215 + 2.0 * t110 * (-t213 - t214));
-    let t273 = -t27 - t28;
-    let t274 = p.m4 * (2.0 * t220 + 2.0 * t221 + 2.0 * t25 * t273);
-    let t275 = t117 - t116;
-    let t276 = t23 - t24;
-    let t277 = t228 + t230 + t40 * t273 + t47 * t276;
-    let t278 = t226 - t227 + t47 * t275 - t22 * t277;
-    let t279 = t234 + t236 + t35 * t273 + t46 * t276;
-    let t280 = t233 - t238 + t22 * t279 - t46 * t275;
-    let t281 = t240 - t241 + t46 * t277 - t47 * t279;
-    let t282 = p.m5 * (2.0 * t142 * t278 + 2.0 * t143 * t280 + 2.0 * t144 * t281);
-    let t283 = t104 - t27 - t28 - t103 + t105 + t106;
-    let t284 = t23 - t24 + t88 + t89 + t90 - t91;
-    let t285 = t248 + t250 + t87 * t283 + t102 * t284;
-    let t286 = t254 + t255 + t40 * t283 + t47 * t284;
-    let t287 = t247 - t253 + t47 * t285 - t102 * t286;
-    let t288 = t259 + t261 + t78 * t283 + t93 * t284;
-    let t289 = t258 - t263 + t102 * t288 - t93 * t285;
-    let t290 = t265 - t266 + t93 * t286 - t47 * t288;
-    let t291 = p.m6 * (2.0 * t168 * t287 + 2.0 * t169 * t289 + 2.0 * t172 * t290);
-    let t292 = p.m4 * (2.0 * t220 + 2.0 * t221);
-    let t293 = t228 + t230;
-    let t294 = t226 - t227 + t47 * t119 - t22 * t293;
-    let t295 = t234 + t236;
-    let t296 = t233 - t238 + t22 * t295 - t46 * t119;
-    let t297 = t240 - t241 + t46 * t293 - t47 * t295;
-    let t298 = p.m5 * (2.0 * t142 * t294 + 2.0 * t143 * t296 + 2.0 * t144 * t297);
-    let t299 = t104 - t103 + t105 + t106;
-    let t300 = t88 + t89 + t90 - t91;
-    let t301 = t248 + t250 + t87 * t299 + t102 * t300;
-    let t302 = t254 + t255 + t40 * t299 + t47 * t300;
-    let t303 = t247 - t253 + t47 * t301 - t102 * t302;
-    let t304 = t259 + t261 + t78 * t299 + t93 * t300;
-    let t305 = t258 - t263 + t102 * t304 - t93 * t301;
-    let t306 = t265 - t266 + t93 * t302 - t47 * t304;
-    let t307 = p.m6 * (2.0 * t168 * t303 + 2.0 * t169 * t305 + 2.0 * t172 * t306);
-    let t308 = t45 - t42 - t43 - t44;
-    let t309 = t25 * t235 - t136 + t29 * t308;
-    let t310 = t122 * t308 - t22 * t309;
-    let t311 = t141 - t140;
-    let t312 = t46 * t309 - t137 * t308;
-    let t313 = p.m5 * (2.0 * t142 * t310 + 2.0 * t143 * t311 + 2.0 * t144 * t312);
-    let t314 = p.i5xx * t46 * t47;
-    let t315 = p.i5yy * t47 * t308;
-    let t316 = t1 * t3 * t5 * t7 * t9 - t0 * t2 * t5 * t7 * t9 - t0 * t3 * t4 * t7 * t9
-        - t1 * t2 * t4 * t7 * t9;
-    let t317 = t92
-        * (t0 * t2 * t4 * t7 * t9 - t0 * t3 * t5 * t7 * t9 - t1 * t2 * t5 * t7 * t9
-            - t1 * t3 * t4 * t7 * t9) + t6 * t9 * t41 + t107 * t316;
-    let t318 = t92 * t235 - t136 + t107 * t308;
-    let t319 = t167 * t308 + t47 * t317 - t165 * t316 - t102 * t318;
-    let t320 = t1 * t3 * t5 * t7 * t8 - t0 * t2 * t5 * t7 * t8 - t0 * t3 * t4 * t7 * t8
-        - t1 * t2 * t4 * t7 * t8;
-    let t321 = t92
-        * (t0 * t2 * t4 * t7 * t8 - t0 * t3 * t5 * t7 * t8 - t1 * t2 * t5 * t7 * t8
-            - t1 * t3 * t4 * t7 * t8) + t6 * t8 * t41 + t107 * t320;
-    let t322 = t164 * t316 + t102 * t321 - t167 * t320 - t93 * t317;
-    let t323 = t165 * t320 + t93 * t318 - t164 * t308 - t47 * t321;
-    let t324 = p.m6 * (2.0 * t168 * t319 + 2.0 * t169 * t322 + 2.0 * t172 * t323);
-    let t325 = p.i6xx * t93 * t320;
-    let t326 = p.i6yy * t47 * t308;
-    let t327 = p.i6zz * t102 * t316;
-    let t328 = t171 - t170;
-    let t329 = t94 - t95 - t96 - t97 - t98 - t99 - t100 + t101;
-    let t330 = t92 * t249 - t166 + t107 * t329;
-    let t331 = t102 * t330 - t167 * t329;
-    let t332 = t165 * t329 - t47 * t330;
-    let t333 = p.m6 * (2.0 * t168 * t328 + 2.0 * t169 * t331 + 2.0 * t172 * t332);
-    let t334 = p.i6xx * t93 * t329;
-    let t335 = p.i6zz * t93 * t102;
-    let t336 = t108 * t211;
-    let t337 = t122 * t219;
-    let t338 = t123 * t133;
-    let t339 = p.i5xx * t7 * t235;
-    let t340 = p.i5yy * t6 * t225;
-    let t341 = p.i6xx * t7 * t8 * t260;
-    let t342 = p.i6yy * t6 * t225;
-    let t343 = p.i6zz * t7 * t9 * t249;
-    let t344 = p.m3 * (t336 + p.o3z * t2 * t115);
-    let t345 = -t120 - t121;
-    let t346 = p.m4 * (t337 + t338 + t123 * t275 + t132 * t345);
-    let t347 = t146 - t145;
-    let t348 = t148 - t149;
-    let t349 = p.m5
-        * (t155 * t278 + t142 * t347 + t159 * t280 + t143 * t348 + t144 * t345
-            + t133 * t281);
-    let t350 = t60 * t66;
-    let t351 = t17 - t67 - t68;
-    let t352 = t54 - t53 + t55 + t56;
-    let t353 = t69 * t352;
-    let t354 = t59 - t16 - t58;
-    let t355 = t350 + t57 * t351 + t353 + t66 * t354;
-    let t356 = -t156 - t157;
-    let t357 = t6 * t355 - t7 * t9 * t356;
-    let t358 = t60 * t61;
-    let t359 = t69 * (t48 + t49 + t50 - t51);
-    let t360 = t358 + t52 * t351 + t359 + t61 * t354;
-    let t361 = t7 * t9 * t360 - t7 * t8 * t355;
-    let t362 = t7 * t8 * t356 - t6 * t360;
-    let t363 = p.m6
-        * (t177 * t287 + t168 * t357 + t178 * t289 + t169 * t361 + t181 * t290
-            + t172 * t362);
-    let t364 = p.m4 * (t337 + t338 + t119 * t123 + t122 * t132);
-    let t365 = t146 - t145 - t147;
-    let t366 = t148 - t149 + t150;
-    let t367 = p.m5
-        * (t155 * t294 + t142 * t365 + t159 * t296 + t143 * t366 + t122 * t144
-            + t133 * t297);
-    let t368 = -t67 - t68;
-    let t369 = t59 - t58;
-    let t370 = t350 + t353 + t57 * t368 + t66 * t369;
-    let t371 = -t156 - t157 - t158;
-    let t372 = t6 * t370 - t7 * t9 * t371;
-    let t373 = t358 + t359 + t52 * t368 + t61 * t369;
-    let t374 = t7 * t9 * t373 - t7 * t8 * t370;
-    let t375 = t7 * t8 * t371 - t6 * t373;
-    let t376 = p.m6
-        * (t177 * t303 + t168 * t372 + t178 * t305 + t169 * t374 + t181 * t306
-            + t172 * t375);
-    let t377 = t152 + t153 + t154;
-    let t378 = p.m5
-        * (t155 * t310 + t142 * t159 + t159 * t311 + t143 * t377 + t133 * t312);
-    let t379 = p.i5xx * t6 * t46;
-    let t380 = p.i5xx * t7 * t47;
-    let t381 = p.i5yy * t7 * t47;
-    let t382 = p.i5yy * t6 * t308;
-    let t383 = t60 * (t2 * t5 * t7 * t9 + t3 * t4 * t7 * t9) + t6 * t9 * t30
-        + t69 * (t2 * t4 * t7 * t9 - t3 * t5 * t7 * t9);
-    let t384 = t145 - p.o3y * t7 - t146 + t147 - p.o5y * t7;
-    let t385 = t6 * t383 - t7 * t175 - t6 * t9 * t151 - t7 * t9 * t384;
-    let t386 = t60 * (t2 * t5 * t7 * t8 + t3 * t4 * t7 * t8) + t6 * t8 * t30
-        + t69 * (t2 * t4 * t7 * t8 - t3 * t5 * t7 * t8);
-    let t387 = t6 * t9 * t173 + t7 * t9 * t386 - t6 * t8 * t175 - t7 * t8 * t383;
-    let t388 = t6 * t8 * t151 + t7 * t8 * t384 + t7 * t173 - t6 * t386;
-    let t389 = p.m6
-        * (t177 * t319 + t168 * t385 + t178 * t322 + t169 * t387 + t181 * t323
-            + t172 * t388);
-    let t390 = p.i6xx * t6 * t8 * t93;
-    let t391 = p.i6xx * t7 * t8 * t320;
-    let t392 = p.i6yy * t7 * t47;
-    let t393 = p.i6yy * t6 * t308;
-    let t394 = p.i6zz * t6 * t9 * t102;
-    let t395 = p.i6zz * t7 * t9 * t316;
-    let t396 = t180 - t179;
-    let t397 = t60 * t352 - t174 + t69 * (t62 + t63 + t64 - t65);
-    let t398 = t7 * t9 * t397 + t7 * t9 * t175;
-    let t399 = -t176 - t6 * t397;
-    let t400 = p.m6
-        * (t177 * t328 + t168 * t396 + t178 * t331 + t169 * t398 + t181 * t332
-            + t172 * t399);
-    let t401 = p.i6xx * t7 * t9 * t93;
-    let t402 = p.i6xx * t7 * t8 * t329;
-    let t403 = p.i6zz * t7 * t8 * t102;
-    let t404 = p.i6zz * t7 * t9 * t93;
-    let t405 = p.m3 * p.c3z * t211;
-    let t406 = p.o4z * t5 * t219;
-    let t407 = p.m4 * (p.o4z * t4 * t123 - t406);
-    let t408 = p.m5
-        * (p.o4z * t5 * t7 * t239 - p.o4z * t5 * t6 * t232 + p.o4z * t4 * t242);
-    let t409 = p.m6 * (t182 * t257 + t183 * t264 + t187 * t267);
-    let t410 = p.m4 * (-t406 - p.o4z * t5 * t132);
-    let t411 = p.m5
-        * (p.o4z * t4 * t7 * t143 - p.o4z * t4 * t6 * t142 - p.o4z * t5 * t6 * t294
-            + p.o4z * t5 * t7 * t296 - p.o4z * t5 * t144 + p.o4z * t4 * t297);
-    let t412 = p.o4z * t5 * t9 - p.o4z * t4 * t6 * t8;
-    let t413 = -p.o4z * t4 * t6 * t9 - p.o4z * t5 * t8;
-    let t414 = p.m6
-        * (t182 * t303 + t168 * t412 + t183 * t305 + p.o4z * t4 * t7 * t169 + t187 * t306
-            + t172 * t413);
-    let t415 = p.m5
-        * (p.o4z * t5 * t7 * t142 - p.o4z * t5 * t6 * t310 + p.o4z * t5 * t6 * t143
-            + p.o4z * t5 * t7 * t311 + p.o4z * t4 * t312);
-    let t416 = p.o4z * t5 * t7 * t8 - p.o6z * t7 * t8;
-    let t417 = t154 - p.o6z * t6;
-    let t418 = p.o4z * t5 * t7 * t9 - p.o6z * t7 * t9;
-    let t419 = p.m6
-        * (t182 * t319 + t168 * t416 + t183 * t322 + t169 * t417 + t187 * t323
-            + t172 * t418);
-    let t420 = t185 - t184 - t186;
-    let t421 = p.m6
-        * (t182 * t328 + t168 * t420 + t183 * t331 + t187 * t332 + t172 * t182);
-    let t422 = p.m6
-        * (p.o6z * t6 * t8 * t257 - p.o6z * t7 * t264 + p.o6z * t6 * t9 * t267);
-    let t423 = p.m6
-        * (p.o6z * t6 * t8 * t287 - p.o6z * t7 * t289 + p.o6z * t6 * t9 * t290);
-    let t424 = p.m6
-        * (p.o6z * t6 * t8 * t319 - p.o6z * t7 * t8 * t168 - p.o6z * t6 * t169
-            - p.o6z * t7 * t322 - p.o6z * t7 * t9 * t172 + p.o6z * t6 * t9 * t323);
-    let t425 = p.m6
-        * (p.o6z * t6 * t8 * t328 - p.o6z * t6 * t9 * t168 - p.o6z * t7 * t331
-            + p.o6z * t6 * t8 * t172 + p.o6z * t6 * t9 * t332);
-    let t426 = p.i5zz * t26;
-    let t427 = p.i6xx * t9 * t260;
-    let t428 = p.i6zz * t8 * t249;
-    let t429 = p.i6xx * t8 * t93;
-    let t430 = p.i6xx * t9 * t329;
-    let t431 = p.i6zz * t9 * t102;
-    let t432 = p.i6zz * t8 * t93;
-    let t433 = p.i6yy * t1 * t2 * t5 * t7;
-    let t434 = p.i6yy * t1 * t3 * t4 * t7;
-    let t435 = p.i6yy * t0 * t2 * t4 * t7;
-    let t436 = p.i6yy * t0 * t3 * t5 * t7;
-    let t437 = p.i6yy * t0 * t2 * t5 * t6;
-    let t438 = p.i6yy * t0 * t3 * t4 * t6;
-    let t439 = p.i6yy * t1 * t2 * t4 * t6;
-    let t440 = p.i6yy * t1 * t3 * t5 * t6;
-    let t441 = p.m3 * (2.0 * p.o3z * p.o3z * t2 * t3 - 2.0 * p.o3z * t3 * t108);
-    let t442 = t133 * t345;
-    let t443 = p.m4 * (2.0 * t122 * t275 + 2.0 * t442);
-    let t444 = p.m5 * (2.0 * t442 + 2.0 * t155 * t347 + 2.0 * t159 * t348);
-    let t445 = p.m6 * (2.0 * t177 * t357 + 2.0 * t178 * t361 + 2.0 * t181 * t362);
-    let t446 = t122 * t133;
-    let t447 = p.m4 * (2.0 * t119 * t122 + 2.0 * t446);
-    let t448 = p.m5 * (2.0 * t446 + 2.0 * t155 * t365 + 2.0 * t159 * t366);
-    let t449 = p.m6 * (2.0 * t177 * t372 + 2.0 * t178 * t374 + 2.0 * t181 * t375);
-    let t450 = p.m5 * (2.0 * t155 * t159 + 2.0 * t159 * t377);
-    let t451 = p.i5xx * t6 * t7;
-    let t452 = p.i5yy * t6 * t7;
-    let t453 = p.m6 * (2.0 * t177 * t385 + 2.0 * t178 * t387 + 2.0 * t181 * t388);
-    let t454 = p.i6xx * t6 * t7 * t8 * t8;
-    let t455 = p.i6yy * t6 * t7;
-    let t456 = p.i6zz * t6 * t7 * t9 * t9;
-    let t457 = p.m6 * (2.0 * t177 * t396 + 2.0 * t178 * t398 + 2.0 * t181 * t399);
-    let t458 = p.i6xx * t7 * t7 * t8 * t9;
-    let t459 = p.i6zz * t7 * t7 * t8 * t9;
-    let t460 = p.o4z * t4 * t345;
-    let t461 = p.o4z * t5 * t133;
-    let t462 = p.m4 * (-p.o4z * t5 * t119 - t461);
-    let t463 = p.m5
-        * (p.o4z * t4 * t122 - t461 - p.o4z * t4 * t6 * t155 - p.o4z * t5 * t6 * t365
-            + p.o4z * t4 * t7 * t159 + p.o4z * t5 * t7 * t366);
-    let t464 = p.m6
-        * (t182 * t372 + t177 * t412 + t183 * t374 + p.o4z * t4 * t7 * t178 + t187 * t375
-            + t181 * t413);
-    let t465 = p.m5 * (p.o4z * t5 * t7 * t155 + p.o4z * t5 * t7 * t377);
-    let t466 = p.m6
-        * (t182 * t385 + t177 * t416 + t183 * t387 + t178 * t417 + t187 * t388
-            + t181 * t418);
-    let t467 = p.m6
-        * (t182 * t396 + t177 * t420 + t183 * t398 + t187 * t399 + t181 * t182);
-    let t468 = p.m6
-        * (p.o6z * t6 * t8 * t357 - p.o6z * t7 * t361 + p.o6z * t6 * t9 * t362);
-    let t469 = p.m6
-        * (p.o6z * t6 * t8 * t385 - p.o6z * t7 * t8 * t177 - p.o6z * t6 * t178
-            - p.o6z * t7 * t387 - p.o6z * t7 * t9 * t181 + p.o6z * t6 * t9 * t388);
-    let t470 = p.m6
-        * (p.o6z * t6 * t8 * t396 - p.o6z * t6 * t9 * t177 - p.o6z * t7 * t398
-            + p.o6z * t6 * t8 * t181 + p.o6z * t6 * t9 * t399);
-    let t471 = p.i6xx * t7 * t9 * t9;
-    let t472 = p.i6xx * t7 * t8 * t8;
-    let t473 = p.i6zz * t7 * t9 * t9;
-    let t474 = p.i6zz * t7 * t8 * t8;
-    let t475 = p.i6yy * t7;
-    let t476 = p.i6xx * t6 * t7;
-    let t477 = p.i6xx * t6 * t7 * t9 * t9;
-    let t478 = p.i6xx * t8 * t9;
-    let t479 = p.i6zz * t8 * t9;
-    let t480 = t210 - t208 - t209 + 0.5 * t216 + t217 + t218 + 0.5 * t222 + t223 + t224
-        + 0.5 * t243 + t244 + t245 + t246 + 0.5 * t268 + t269 + t270 + t271;
-    let t481 = t217 + t218 + t223 + t224 + t244 + t245 + t246 + t269 + t270 + t271
-        + 0.5 * t272 + 0.5 * t274 + 0.5 * t282 + 0.5 * t291;
-    let t482 = t223 + t224 + t244 + t245 + t246 + t269 + t270 + t271 + 0.5 * t292
-        + 0.5 * t298 + 0.5 * t307;
-    let t483 = 0.5 * t313 + t314 + t315 + 0.5 * t324 + t325 + t326 + t327;
-    let t484 = 0.5 * t333 + t334 + t335;
-    let t485 = dq2 * t480 + dq3 * t481 + dq4 * t482 + dq5 * t483 + dq6 * t484;
-    let t486 = t339 + t340 + t341 + t342 + t343 + 0.5 * t344 + 0.5 * t346 + 0.5 * t349
-        + 0.5 * t363 + 0.5 * t405 + 0.5 * t407 + 0.5 * t408 + 0.5 * t409;
-    let t487 = t339 + t340 + t341 + t342 + t343 + 0.5 * t364 + 0.5 * t367 + 0.5 * t376
-        + 0.5 * t422;
-    let t488 = 0.5 * t378 + 0.5 * t379 + 0.5 * t380 - 0.5 * t381 + 0.5 * t382
-        + 0.5 * t389 + 0.5 * t390 + 0.5 * t391 - 0.5 * t392 + 0.5 * t393 + 0.5 * t394
-        + 0.5 * t395 + 0.5 * t426 - 0.5 * t427 + 0.5 * t428;
-    let t489 = 0.5 * t400 - 0.5 * t401 + 0.5 * t402 + 0.5 * t403 + 0.5 * t404
-        + 0.5 * t433 + 0.5 * t434 - 0.5 * t435 + 0.5 * t436;
-    let t490 = dq1 * t480
-        + dq2
-            * (p.o2y * p.m2 * p.c2z * t0 + p.m3 * (t336 + p.o3z * t3 * t109)
-                + p.m4 * (t337 + t338) + p.m5 * (t155 * t232 + t159 * t239 + t133 * t242)
-                + t339 + t340 + p.m6 * (t177 * t257 + t178 * t264 + t181 * t267) + t341
-                + t342 + t343) + dq3 * t486 + dq4 * t487 + dq5 * t488 + dq6 * t489;
-    let t491 = t339 + t340 + t341 + t342 + t343 + 0.5 * t410 + 0.5 * t411 + 0.5 * t414
-        + 0.5 * t423;
-    let t492 = 0.5 * t379 + 0.5 * t380 - 0.5 * t381 + 0.5 * t382 + 0.5 * t390
-        + 0.5 * t391 - 0.5 * t392 + 0.5 * t393 + 0.5 * t394 + 0.5 * t395 + 0.5 * t415
-        + 0.5 * t419 + 0.5 * t426 - 0.5 * t427 + 0.5 * t428;
-    let t493 = 0.5 * t402 - 0.5 * t401 + 0.5 * t403 + 0.5 * t404 + 0.5 * t421
-        + 0.5 * t433 + 0.5 * t434 - 0.5 * t435 + 0.5 * t436;
-    let t494 = dq1 * t481 + dq2 * t486
+    let t13 = t2 * t4;
+    let t14 = t3 * t5;
+    let t15 = t13 - t14;
+    let t16 = t14 - t13;
+    let t17 = t1 * t12;
+    let t18 = t0 * t16;
+    let t19 = t1 * t15;
+    let t20 = t0 * t12;
+    let t21 = t1 * t16;
+    let t22 = p.o2y + p.o3y + p.o5y;
+    let t23 = t5 * t6 * t8;
+    let t24 = t4 * t9;
+    let t25 = -t23 - t24;
+    let t26 = t5 * t6 * t9;
+    let t27 = t4 * t8;
+    let t28 = t27 - t26;
+    let t29 = t4 * t6 * t8;
+    let t30 = t5 * t9;
+    let t31 = t30 - t29;
+    let t32 = t4 * t6 * t9;
+    let t33 = t5 * t8;
+    let t34 = -t32 - t33;
+    let t35 = t2 * t25;
+    let t36 = t3 * t31;
+    let t37 = t35 + t36;
+    let t38 = t3 * t25;
+    let t39 = t2 * t31;
+    let t40 = p.m2 * p.c2z * p.c2z;
+    let t41 = p.o3z * t2;
+    let t42 = p.m3 * p.c3z * p.c3z;
+    let t43 = p.o4z * t5;
+    let t44 = p.i6yy * t6;
+    let t45 = p.i6xx * t9 * t9;
+    let t46 = p.o6z * p.o6z * p.m6;
+    let t47 = t9 * t9;
+    let t48 = p.i6zz * t9 * t9;
+    let t49 = 1.0 - t47;
+    let t50 = p.i5xx - p.i5yy - p.i6yy + t48 + p.i6xx * t49;
+    let t51 = t7 * t7 * t50;
+    let t52 = 2.0 * t47 - 1.0;
+    let t53 = p.i6xx * t52;
+    let t54 = 1.0 - 2.0 * t47;
+    let t55 = p.i6zz * t54;
+    let t56 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t46 + t51 + t53 + t55;
+    let t57 = t5 * t56;
+    let t58 = p.i6zz - p.i6xx;
+    let t59 = t4 * t6 * t8 * t9 * t58;
+    let t60 = p.o4z * p.o6z * p.m6;
+    let t61 = t57 + 2.0 * t59 + t60;
+    let t62 = t4 * t56;
+    let t63 = p.i6xx - p.i6zz;
+    let t64 = t5 * t6 * t8 * t9 * t63;
+    let t65 = t62 + 2.0 * t64;
+    let t66 = t3 * t65;
+    let t67 = 2.0 * t2 * t61 + 2.0 * t66 + p.o3z * p.o6z * p.m6;
+    let t68 = p.i5yy - p.i5xx + p.i6yy - t48 + p.i6xx * (t47 - 1.0);
+    let t69 = t7 * t7 * t68;
+    let t70 = p.i6xx * t54;
+    let t71 = p.i6zz * t52;
+    let t72 = p.i4xx - p.i4zz + p.i5xx - p.i5zz + t46 + t69 + t70 + t71;
+    let t73 = t5 * t72;
+    let t74 = t4 * t6 * t8 * t9 * t63;
+    let t75 = t73 - t60 + 2.0 * t74;
+    let t76 = t2 * t65;
+    let t77 = t3 * t75 + t76;
+    let t78 = t0 * t67 + 2.0 * t1 * t77;
+    let t79 = -p.m4 - p.m5 - p.m6;
+    let t80 = p.o4z * p.o4z * t79;
+    let t81 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t42 + t46 + t69 + t70
+        + t71 + t80;
+    let t82 = p.m3 * p.c3z;
+    let t83 = p.o4z * t79 - t82;
+    let t84 = p.o4z * p.o6z * p.m6 * t4;
+    let t85 = t6 * t8 * t9 * t58 + t84;
+    let t86 = t3 * t85;
+    let t87 = t2 * t81 + p.o3z * t83 + 2.0 * t86;
+    let t88 = p.m4 + p.m5 + p.m6;
+    let t89 = p.o4z * t88;
+    let t90 = p.o4z * p.o4z * t88;
+    let t91 = p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t42 - t46 + t51 + t53
+        + t55 + t90;
+    let t92 = t2 * t85;
+    let t93 = p.o3z * p.o6z * p.m6 * t4;
+    let t94 = t3 * t91 + 2.0 * t92 + t93;
+    let t95 = t5 * t78 + t0 * t87 + t1 * t94;
+    let t96 = t57 + 2.0 * t59 + p.o6z * p.m6 * (p.o4z + t41);
+    let t97 = p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t40
+        - t42 + t46 + t69 + t70 + t71 + t80 + 2.0 * t5 * t96
+        + p.o3z * (p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6) + 2.0 * t2 * t83);
+    let t98 = p.o6z * p.m6 * (-p.o4z - t41);
+    let t99 = t73 + t98;
+    let t100 = t5 * t5;
+    let t101 = p.i6xx * (1.0 - 2.0 * t100) + p.i6zz * (2.0 * t100 - 1.0);
+    let t102 = t4 * t99 + t6 * t8 * t9 * t101;
+    let t103 = 2.0 * t3 * t95 + t1 * t97 + 2.0 * t0 * t102;
+    let t104 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t42 + t46 + t69
+        + t70 + t71 + t80 + 2.0 * t5 * t61;
+    let t105 = t4 * t72;
+    let t106 = t5 * t6 * t8 * t9 * t58;
+    let t107 = t105 + 2.0 * t106;
+    let t108 = t6 * t8 * t9 * t63 - t84 + t5 * t107;
+    let t109 = t3 * t104 - 2.0 * t93 + 2.0 * t2 * t108;
+    let t110 = t73 + 2.0 * t74 + 2.0 * t98;
+    let t111 = p.m3 + p.m4 + p.m5 + p.m6;
+    let t112 = p.o3y * t111;
+    let t113 = p.m5 + p.m6;
+    let t114 = p.o5y * t113;
+    let t115 = p.o3z * t111;
+    let t116 = t82 + t89;
+    let t117 = p.i6zz * t49;
+    let t118 = t4 * t6 * t50;
+    let t119 = t5 * t8 * t9 * t58;
+    let t120 = t118 + t119;
+    let t121 = -p.o2y - p.o3y - p.o5y;
+    let t122 = p.o6z * p.m6 * t5 * t121;
+    let t123 = p.o4z * (t114 + p.o2y * t88 + p.o3y * t88) + t7 * t120 + t122
+        + p.m3 * p.c3z * (p.o2y + p.o3y);
+    let t124 = t2 * t123;
+    let t125 = t4 * t8 * t9 * t58;
+    let t126 = t5 * t6 * t68 + t125;
+    let t127 = p.o6z * p.m6 * t4 * t121;
+    let t128 = t7 * t126 + t127;
+    let t129 = t3 * t128;
+    let t130 = t124 + t129 + p.o3z * (t112 + t114 + p.o2y * t111) + p.o2y * p.m2 * p.c2z;
+    let t131 = t3 * t123;
+    let t132 = t5 * t6 * t50;
+    let t133 = t132 + t4 * t8 * t9 * t63;
+    let t134 = t7 * t133 + p.o6z * p.m6 * t4 * t22;
+    let t135 = t131 + t2 * t134;
+    let t136 = t0 * t135;
+    let t137 = t124 + t129;
+    let t138 = t2 * t5 * t50;
+    let t139 = t3 * t4 * t50;
+    let t140 = t138 + t139;
+    let t141 = t2 * t4 * t50;
+    let t142 = t141 + t3 * t5 * t68;
+    let t143 = t0 * t140 + t1 * t142;
+    let t144 = t10 + t11;
+    let t145 = t18 + t1 * t144;
+    let t146 = p.i6zz * t145;
+    let t147 = p.i6xx * (t17 + t0 * t15) + t146;
+    let t148 = t6 * t143 + t8 * t9 * t147;
+    let t149 = t3 * t5 * t121;
+    let t150 = t2 * t4 * t22 + t149;
+    let t151 = t2 * t5 * t121;
+    let t152 = t3 * t4 * t121;
+    let t153 = t151 + t152;
+    let t154 = t23 + t24;
+    let t155 = t3 * t154;
+    let t156 = t39 + t155;
+    let t157 = t2 * t154;
+    let t158 = t29 - t30;
+    let t159 = t3 * t158;
+    let t160 = t157 + t159;
+    let t161 = t2 * t158;
+    let t162 = t38 + t161;
+    let t163 = p.i6xx * (t0 * t37 + t1 * t156) + p.i6zz * (t0 * t160 + t1 * t162);
+    let t164 = t20 + t21;
+    let t165 = p.o6z * p.m6 * t5;
+    let t166 = t82 + t89 - t165;
+    let t167 = p.o4z * (t89 - 2.0 * t165);
+    let t168 = t7 * t8 * t9 * t58;
+    let t169 = t0 * t103;
+    let t170 = t1
+        * (2.0 * t3 * (t5 * (2.0 * t0 * t77 - t1 * t67) - t1 * t87 + t0 * t94) + t0 * t97
+            - 2.0 * t1 * t102);
+    let t171 = p.o3z * p.o6z * p.m6 * t3 * t5;
+    let t172 = t1
+        * (2.0 * t2 * t95
+            + 2.0 * t3
+                * (t5 * (t0 * (2.0 * t76 - 2.0 * t3 * t61) + 2.0 * t1 * (t2 * t75 - t66))
+                    + t0 * (2.0 * t92 - t3 * t81) + t1 * (t2 * t91 - 2.0 * t86))
+            + t1 * (-2.0 * t171 - 2.0 * p.o3z * t3 * t83)
+            + 2.0 * p.o3z * p.o6z * p.m6 * t0 * t3 * t4);
+    let t173 = t2 * t109;
+    let t174 = t3 * (t2 * t104 - 2.0 * t3 * t108);
+    let t175 = p.o3z * t3 * t116;
+    let t176 = t62 - 2.0 * t106;
+    let t177 = 2.0 * t74 - t57;
+    let t178 = t105 - 2.0 * t64;
+    let t179 = p.o3z * p.o6z * p.m6 * t5;
+    let t180 = t5 * t176;
+    let t181 = t1
+        * (2.0 * t3
+            * (t4 * t78
+                + t5
+                    * (t0 * (2.0 * t2 * t176 + 2.0 * t3 * t177)
+                        + 2.0 * t1 * (t3 * t178 + t2 * t177))
+                - 2.0 * p.o4z * p.o6z * p.m6 * t0 * t3 * t5
+                + t1 * (-2.0 * p.o4z * p.o6z * p.m6 * t2 * t5 - t179))
+            + t1 * (2.0 * t4 * t96 + 2.0 * t180)
+            + 2.0 * t0
+                * (t4 * t4 * t72 - t5 * t99
+                    + t6 * t8 * t9 * (4.0 * p.i6zz * t4 * t5 - 4.0 * p.i6xx * t4 * t5)));
+    let t182 = t3
+        * (2.0 * t179 + t3 * (2.0 * t180 + 2.0 * t4 * t61)
+            + 2.0 * t2
+                * (p.o4z * p.o6z * p.m6 * t5 + t4 * t107 + t5 * (2.0 * t59 - t73)));
+    let t183 = t4 * t110;
+    let t184 = t5 * t178;
+    let t185 = 2.0 * t5 * t6 * t7 * t50 - 2.0 * t4 * t7 * t8 * t9 * t58;
+    let t186 = 2.0 * t4 * t6 * t7 * t50 - 2.0 * t5 * t7 * t8 * t9 * t63;
+    let t187 = 2.0 * t5 * t6 * t7 * t68 - 2.0 * t4 * t7 * t8 * t9 * t63;
+    let t188 = 2.0 * t6 * t7 * t68 + 2.0 * t5 * t185;
+    let t189 = t1
+        * (2.0 * t3
+            * (t5
+                * (t0 * (2.0 * t2 * t185 + 2.0 * t3 * t186)
+                    + 2.0 * t1 * (t3 * t187 + t2 * t186))
+                + t0 * (2.0 * t2 * t6 * t7 * t68 - 2.0 * t3 * t7 * t8 * t9 * t58)
+                + t1 * (2.0 * t3 * t6 * t7 * t50 - 2.0 * t2 * t7 * t8 * t9 * t58))
+            + t1 * t188
+            + 2.0 * t0 * (2.0 * t4 * t5 * t6 * t7 * t68 - t7 * t8 * t9 * t101));
+    let t190 = t3
+        * (t3 * t188
+            + 2.0 * t2
+                * (t5 * (2.0 * t4 * t6 * t7 * t68 - 2.0 * t5 * t7 * t8 * t9 * t58)
+                    - t7 * t8 * t9 * t63));
+    let t191 = t5 * t187;
+    let t192 = p.i6xx * t8 * t9;
+    let t193 = p.i6zz * t8 * t9;
+    let t194 = 2.0 * t193 - 2.0 * t192;
+    let t195 = 4.0 * t192 - 4.0 * t193 + t7 * t7 * t194;
+    let t196 = t5 * t195 - 2.0 * t4 * t6 * t9 * t9 * t58 + 2.0 * t4 * t6 * t8 * t8 * t58;
+    let t197 = t4 * t195 - 2.0 * t5 * t6 * t9 * t9 * t63 + 2.0 * t5 * t6 * t8 * t8 * t63;
+    let t198 = 2.0 * t192 - 2.0 * t193;
+    let t199 = t7 * t7 * t198;
+    let t200 = 4.0 * t193 - 4.0 * t192 + t199;
+    let t201 = t5 * t200 - 2.0 * t4 * t6 * t9 * t9 * t63 + 2.0 * t4 * t6 * t8 * t8 * t63;
+    let t202 = t6 * t8 * t8 * t58 - t6 * t9 * t9 * t58;
+    let t203 = 4.0 * t193 - 4.0 * t192 + t199 + 2.0 * t5 * t196;
+    let t204 = t1
+        * (2.0 * t3
+            * (t5
+                * (t0 * (2.0 * t2 * t196 + 2.0 * t3 * t197)
+                    + 2.0 * t1 * (t3 * t201 + t2 * t197))
+                + t0 * (t2 * t200 + 2.0 * t3 * t202)
+                + t1 * (t3 * t195 + 2.0 * t2 * t202)) + t1 * t203
+            + 2.0 * t0 * (t4 * t5 * t200 - t6 * t9 * t9 * t101 + t6 * t8 * t8 * t101));
+    let t205 = t3
+        * (t3 * t203
+            + 2.0 * t2
+                * (t6 * t8 * t8 * t63 - t6 * t9 * t9 * t63
+                    + t5
+                        * (t4 * t200 - 2.0 * t5 * t6 * t9 * t9 * t58
+                            + 2.0 * t5 * t6 * t8 * t8 * t58)));
+    let t206 = t5 * t201;
+    let t207 = t1 * t135;
+    let t208 = t1 * (t2 * t128 - t131);
+    let t209 = t0 * (t124 - t3 * t134);
+    let t210 = t127 + t7 * (t125 - t132);
+    let t211 = t1 * (t2 * t210 + t3 * (t7 * (t4 * t6 * t68 - t119) - t122));
+    let t212 = t0
+        * (t3 * t210
+            + t2 * (t7 * (t118 - t5 * t8 * t9 * t63) - p.o6z * p.m6 * t5 * t22));
+    let t213 = t6 * t120 - t4 * t7 * t7 * t50;
+    let t214 = t1 * (t2 * t213 + t3 * (t6 * t126 - t5 * t7 * t7 * t68));
+    let t215 = t0 * (t3 * t213 + t2 * (t6 * t133 - t5 * t7 * t7 * t50));
+    let t216 = t4 * t6 * t194 - t5 * t9 * t9 * t58 + t5 * t8 * t8 * t58;
+    let t217 = t1
+        * (t2 * t7 * t216
+            + t3 * t7 * (t5 * t6 * t198 - t4 * t9 * t9 * t58 + t4 * t8 * t8 * t58));
+    let t218 = t0
+        * (t3 * t7 * t216
+            + t2 * t7 * (t5 * t6 * t194 - t4 * t9 * t9 * t63 + t4 * t8 * t8 * t63));
+    let t219 = t0 * t137;
+    let t220 = t0 * t144;
+    let t221 = t220 - t21;
+    let t222 = p.i6zz * t221;
+    let t223 = t7
+        * (t6 * (t0 * t142 - t1 * t140) + t8 * t9 * (p.i6xx * (t20 - t19) + t222));
+    let t224 = p.o6z * p.m6 * (t0 * t153 - t1 * t150);
+    let t225 = t0 * (t141 - t3 * t5 * t50);
+    let t226 = t19 + t220;
+    let t227 = p.i6zz * t226;
+    let t228 = t8 * t9 * (p.i6xx * t164 + t227);
+    let t229 = t7 * (t6 * (t225 + t1 * (t2 * t5 * t68 - t139)) + t228);
+    let t230 = t1 * (t2 * t4 * t121 - t149);
+    let t231 = p.o6z * p.m6 * (t0 * (t151 - t3 * t4 * t22) + t230);
+    let t232 = t6 * t148;
+    let t233 = t7 * t7 * t143;
+    let t234 = t7
+        * (t6
+            * (t0 * (t2 * t5 * t194 + t3 * t4 * t194)
+                + t1 * (t2 * t4 * t194 + t3 * t5 * t198)) - t9 * t9 * t147
+            + t8 * t8 * t147);
+    let t235 = t1 * t37;
+    let t236 = t0 * t156;
+    let t237 = t1 * t160;
+    let t238 = t0 * t162;
+    let t239 = t9 * (p.i6xx * (t236 - t235) + p.i6zz * (t238 - t237));
+    let t240 = p.i5zz * t221;
+    let t241 = t9
+        * (p.i6xx * (t0 * (t39 - t38) + t1 * (t157 - t36))
+            + p.i6zz * (t0 * (t161 - t155) + t1 * (t35 - t159)));
+    let t242 = p.i5zz * t226;
+    let t243 = t9 * (p.i6xx * (t236 + t237) + p.i6zz * (t235 + t238));
+    let t244 = t2 * t5 * t7 * t8;
+    let t245 = t3 * t4 * t7 * t8;
+    let t246 = t2 * t4 * t7 * t8;
+    let t247 = t3 * t5 * t7 * t8;
+    let t248 = t8 * t163;
+    let t249 = t26 - t27;
+    let t250 = t32 + t33;
+    let t251 = t9
+        * (p.i6xx * (t0 * (t2 * t249 + t3 * t250) + t1 * (t3 * t28 + t2 * t250))
+            + p.i6zz * (t0 * (t2 * t28 + t3 * t34) + t1 * (t2 * t34 + t3 * t249)));
+    let t252 = p.i6yy * t7 * (t18 - t17);
+    let t253 = p.i6yy * t7 * t145;
+    let t254 = p.i6yy * t6 * t164;
+    let t255 = p.o6z * p.m6 * t2 * t4;
+    let t256 = -2.0 * t3 * t166 - 2.0 * t255;
+    let t257 = p.o3z * (2.0 * p.o6z * p.m6 * t3 * t5 - 2.0 * t255);
+    let t258 = t7 * t9 * t9 * t58;
+    let t259 = t7 * t8 * t8 * t58;
+    let t260 = p.i6yy * t7;
+    let t261 = 0.5 * t169 + 0.5 * t170;
+    let t262 = t171 + 0.5 * t172 + 0.5 * t173 + 0.5 * t174 - t175;
+    let t263 = 0.5 * t181 + 0.5 * t182 + 0.5 * t183 + 0.5 * t184;
+    let t264 = 0.5 * t189 + 0.5 * t190 + 0.5 * t191;
+    let t265 = t192 - t193 + 0.5 * t204 + 0.5 * t205 + 0.5 * t206;
+    let t266 = 0.5 * t208 - 0.5 * t207 + 0.5 * t209 + 0.5 * t219;
+    let t267 = 0.5 * t211 + 0.5 * t212 + 0.5 * t223 + 0.5 * t224;
+    let t268 = 0.5 * t214 + 0.5 * t215 + 0.5 * t222 + 0.5 * t239 + 0.5 * t240;
+    let t269 = 0.5 * t217 + 0.5 * t218 + 0.5 * t252;
+    let t270 = 0.5 * t211 + 0.5 * t212 + 0.5 * t229 + 0.5 * t231;
+    let t271 = 0.5 * t214 + 0.5 * t215 + 0.5 * t227 + 0.5 * t241 + 0.5 * t242;
+    let t272 = 0.5 * t217 + 0.5 * t218 + 0.5 * t253;
+    let t273 = 0.5 * t227 + 0.5 * t232 - 0.5 * t233 + 0.5 * t242 + 0.5 * t243;
+    let t274 = 0.5 * t234 + 0.5 * t253;
+    let t275 = 0.5 * t248 + 0.5 * t251 + 0.5 * t254;
+    let t276 = 0.5 * t207 + 0.5 * t208 + 0.5 * t209 - 0.5 * t219;
+    let t277 = 0.5 * t211 + 0.5 * t212 - 0.5 * t223 - 0.5 * t224;
+    let t278 = 0.5 * t214 + 0.5 * t215 - 0.5 * t222 - 0.5 * t239 - 0.5 * t240;
+    let t279 = 0.5 * t217 + 0.5 * t218 - 0.5 * t252;
+    let t280 = 0.5 * t257 - t84;
+    let t281 = dq5 * t6 * t7 * t50;
+    let t282 = dq6 * t7 * t7 * t194;
+    let t283 = dq2 * p.o3z * t256;
+    let t284 = p.o3z * p.o6z * p.m6 * t16 - t84;
+    let t285 = dq2 * t6 * t7 * t50;
+    let t286 = dq3 * t6 * t7 * t50;
+    let t287 = dq4 * t6 * t7 * t50;
+    let t288 = dq5 * t6 * t8 * t9 * t58;
+    let t289 = 0.5 * t259 - 0.5 * t258 - 0.5 * t260;
+    let t290 = dq6 * t289;
+    let t291 = dq2 * t7 * t7 * t194;
+    let t292 = dq3 * t7 * t7 * t194;
+    let t293 = dq4 * t7 * t7 * t194;
+    let t294 = dq5 * t289;
+    let t295 = 0.5 * t219 - 0.5 * t207 - 0.5 * t208 - 0.5 * t209;
+    let t296 = 0.5 * t211 + 0.5 * t212 - 0.5 * t229 - 0.5 * t231;
+    let t297 = 0.5 * t214 + 0.5 * t215 - 0.5 * t227 - 0.5 * t241 - 0.5 * t242;
+    let t298 = 0.5 * t217 + 0.5 * t218 - 0.5 * t253;
+    let t299 = dq4 * p.o4z * p.o6z * p.m6 * t4;
+    let t300 = dq2 * p.o4z * p.o6z * p.m6 * t4;
+    let t301 = dq3 * p.o4z * p.o6z * p.m6 * t4;
+    let t302 = 0.5 * t223 - 0.5 * t211 - 0.5 * t212 + 0.5 * t224;
+    let t303 = 0.5 * t229 - 0.5 * t211 - 0.5 * t212 + 0.5 * t231;
+    let t304 = 0.5 * t232 - 0.5 * t227 - 0.5 * t233 - 0.5 * t242 - 0.5 * t243;
+    let t305 = 0.5 * t234 - 0.5 * t253;
+    let t306 = 0.5 * t222 - 0.5 * t214 - 0.5 * t215 + 0.5 * t239 + 0.5 * t240;
+    let t307 = 0.5 * t227 - 0.5 * t214 - 0.5 * t215 + 0.5 * t241 + 0.5 * t242;
+    let t308 = 0.5 * t227 - 0.5 * t232 + 0.5 * t233 + 0.5 * t242 + 0.5 * t243;
+    let t309 = 0.5 * t248 + 0.5 * t251 - 0.5 * t254;
+    let t310 = 0.5 * t259 - 0.5 * t258 + 0.5 * t260;
+    let t311 = dq6 * t310;
+    let t312 = t192 - t193;
+    let t313 = 0.5 * t252 - 0.5 * t217 - 0.5 * t218;
+    let t314 = 0.5 * t253 - 0.5 * t217 - 0.5 * t218;
+    let t315 = 0.5 * t253 - 0.5 * t234;
+    let t316 = 0.5 * t254 - 0.5 * t248 - 0.5 * t251;
+    let t317 = 0.5 * t258 - 0.5 * t259 - 0.5 * t260;
+    let t318 = dq5 * t317;
+    let t319 = p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t40 + t42 + t45 + t90
+        + t1 * t103 + t3 * t109 + t5 * t110
+        + p.o2y * (p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6) + 2.0 * t112 + 2.0 * t114)
+        + p.o3z * (t115 + 2.0 * t2 * t116) + p.o3y * (t112 + 2.0 * t114)
+        + p.o5y * p.o5y * t113 + t117;
+    let t320 = 1.0 / t319;
+    let t321 = (t1 * t130 + t136) * t320;
+    let t322 = (t136 + t1 * t137) * t320;
+    let t323 = (t7 * t148 + p.o6z * p.m6 * (t0 * t150 + t1 * t153)) * t320;
+    let t324 = (t146 + t9 * t163 + p.i5zz * t145) * t320;
+    let t325 = p.i6yy * t7 * t164 * t320;
+    let t326 = p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t40 + t42 + t46 + t51
+        + p.o3z * (t115 + 2.0 * t2 * t166 - 2.0 * p.o6z * p.m6 * t3 * t4) + t167
+        - t319 * t321 * t321;
+    let t327 = 1.0 / t326;
+    let t328 = t327
+        * (p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51
+            + p.o4z * (t89 - 2.0 * t165 + p.o3z * t2 * t88)
+            + p.o3z * (p.o6z * p.m6 * t12 + p.m3 * p.c3z * t2) - t319 * t321 * t322);
+    let t329 = t327
+        * (p.i4yy + p.i5yy + p.i6yy + t51 + p.o6z * p.m6 * (p.o6z - t43 + p.o3z * t12)
+            - t319 * t321 * t323);
+    let t330 = t327 * (t168 - t319 * t321 * t324);
+    let t331 = t327 * (t44 - t319 * t321 * t325);
+    let t332 = p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51 + t167
+        - t319 * t322 * t322 - t326 * t328 * t328;
+    let t333 = 1.0 / t332;
+    let t334 = t333
+        * (p.i4yy + p.i5yy + p.i6yy + t51 + p.o6z * p.m6 * (p.o6z - t43)
+            - t319 * t322 * t323 - t326 * t328 * t329);
+    let t335 = t333 * (t168 - t319 * t322 * t324 - t326 * t328 * t330);
+    let t336 = t333 * (t44 - t319 * t322 * t325 - t326 * t328 * t331);
+    let t337 = p.i4yy + p.i5yy + p.i6yy + t46 + t51 - t319 * t323 * t323
+        - t326 * t329 * t329 - t332 * t334 * t334;
+    let t338 = 1.0 / t337;
+    let t339 = t338
+        * (t168 - t319 * t323 * t324 - t326 * t329 * t330 - t332 * t334 * t335);
+    let t340 = t338
+        * (t44 - t319 * t323 * t325 - t326 * t329 * t331 - t332 * t334 * t336);
+    let t341 = p.i5zz + t45 + t117 - t319 * t324 * t324 - t326 * t330 * t330
+        - t332 * t335 * t335 - t337 * t339 * t339;
+    let t342 = 1.0 / t341;
+    let t343 = t342
+        * (-t319 * t324 * t325 - t326 * t330 * t331 - t332 * t335 * t336
+            - t337 * t339 * t340);
+    let t344 = 1.0
+        / (p.i6yy - t319 * t325 * t325 - t326 * t331 * t331 - t332 * t336 * t336
+            - t337 * t340 * t340 - t341 * t343 * t343);
+    let t345 = -t321;
+    let t346 = -t322 - t328 * t345;
+    let t347 = -t328;
+    let t348 = -t323 - t329 * t345 - t334 * t346;
+    let t349 = -t329 - t334 * t347;
+    let t350 = -t334;
+    let t351 = -t324 - t330 * t345 - t335 * t346 - t339 * t348;
+    let t352 = -t330 - t335 * t347 - t339 * t349;
+    let t353 = -t335 - t339 * t350;
+    let t354 = -t339;
+    let t355 = -t325 - t331 * t345 - t336 * t346 - t340 * t348 - t343 * t351;
+    let t356 = -t331 - t336 * t347 - t340 * t349 - t343 * t352;
+    let t357 = -t336 - t340 * t350 - t343 * t353;
+    let t358 = -t340 - t343 * t354;
+    let t359 = -t343;
+    let t360 = t327 * t345 + t333 * t346 * t347 + t338 * t348 * t349 + t342 * t351 * t352
+        + t344 * t355 * t356;
+    let t361 = t333 * t346 + t338 * t348 * t350 + t342 * t351 * t353
+        + t344 * t355 * t357;
+    let t362 = t338 * t348 + t342 * t351 * t354 + t344 * t355 * t358;
+    let t363 = t342 * t351 + t344 * t355 * t359;
+    let t364 = t344 * t355;
+    let t365 = t333 * t347 + t338 * t349 * t350 + t342 * t352 * t353
+        + t344 * t356 * t357;
+    let t366 = t338 * t349 + t342 * t352 * t354 + t344 * t356 * t358;
+    let t367 = t342 * t352 + t344 * t356 * t359;
+    let t368 = t344 * t356;
+    let t369 = t338 * t350 + t342 * t353 * t354 + t344 * t357 * t358;
+    let t370 = t342 * t353 + t344 * t357 * t359;
+    let t371 = t344 * t357;
+    let t372 = t342 * t354 + t344 * t358 * t359;
+    let t373 = t344 * t358;
+    let t374 = t344 * t359;
+    let t375 = dq2 * t261 + dq3 * t262 + dq4 * t263 + dq5 * t264 + dq6 * t265;
+    let t376 = dq1 * (-0.5 * t169 - 0.5 * t170) + dq3 * t276 + dq4 * t277 + dq5 * t278
+        + dq6 * t279 - t321 * t375;
+    let t377 = dq1 * (t175 - t171 - 0.5 * t172 - 0.5 * t173 - 0.5 * t174) + dq2 * t295
+        + dq4 * t296 + dq5 * t297 + dq6 * t298 - t322 * t375 - t328 * t376;
+    let t378 = dq1 * (-0.5 * t181 - 0.5 * t182 - 0.5 * t183 - 0.5 * t184) + dq2 * t302
+        + dq3 * t303 + dq5 * t304 + dq6 * t305 - t323 * t375 - t329 * t376 - t334 * t377;
+    let t379 = dq1 * (-0.5 * t189 - 0.5 * t190 - 0.5 * t191) + dq2 * t306 + dq3 * t307
+        + dq4 * t308 + dq6 * t309 - t324 * t375 - t330 * t376 - t335 * t377
+        - t339 * t378;
+    let t380 = t344
+        * (dq1 * (t193 - t192 - 0.5 * t204 - 0.5 * t205 - 0.5 * t206) + dq2 * t313
+            + dq3 * t314 + dq4 * t315 + dq5 * t316 - t325 * t375 - t331 * t376
+            - t336 * t377 - t340 * t378 - t343 * t379);
+    let t381 = t342 * t379 - t343 * t380;
+    let t382 = t338 * t378 - t339 * t381 - t340 * t380;
+    let t383 = t333 * t377 - t334 * t382 - t335 * t381 - t336 * t380;
+    let t384 = t327 * t376 - t328 * t383 - t329 * t382 - t330 * t381 - t331 * t380;
+    let t385 = dq1 * t261 + dq2 * (t0 * t130 - t207) + dq3 * t266 + dq4 * t267
+        + dq5 * t268 + dq6 * t269;
+    let t386 = 0.5 * dq3 * p.o3z * t256 + dq4 * t280 + t281 + 0.5 * t282 - t321 * t385;
+    let t387 = t281 + 0.5 * t282 - 0.5 * t283 + dq1 * t295 - t299 - t322 * t385
+        - t328 * t386;
+    let t388 = t281 + 0.5 * t282 + t301 + dq1 * t302 + dq2 * (t84 - 0.5 * t257)
+        - t323 * t385 - t329 * t386 - t334 * t387;
+    let t389 = dq1 * t306 - t285 - t286 - t287 + t311 - t324 * t385 - t330 * t386
+        - t335 * t387 - t339 * t388;
+    let t390 = t344
+        * (dq1 * t313 - 0.5 * t291 - 0.5 * t292 - 0.5 * t293 + t318 - t325 * t385
+            - t331 * t386 - t336 * t387 - t340 * t388 - t343 * t389);
+    let t391 = t342 * t389 - t343 * t390;
+    let t392 = t338 * t388 - t339 * t391 - t340 * t390;
+    let t393 = t333 * t387 - t334 * t392 - t335 * t391 - t336 * t390;
+    let t394 = t327 * t386 - t328 * t393 - t329 * t392 - t330 * t391 - t331 * t390;
+    let t395 = dq1 * t262 + dq2 * t266 + dq3 * (t208 + t209) + dq4 * t270 + dq5 * t271
+        + dq6 * t272;
+    let t396 = t281 + 0.5 * t282 + dq1 * t276 + 0.5 * t283
         + dq3
-            * (t339 + t340 + t341 + t342 + t343 + t405 + t407
-                + p.m5
-                    * (p.o4z * t5 * t7 * t280 - p.o4z * t5 * t6 * t278
-                        + p.o4z * t4 * t281)
-                + p.m6 * (t182 * t287 + t183 * t289 + t187 * t290)) + dq4 * t491
-        + dq5 * t492 + dq6 * t493;
-    let t495 = 0.5 * t379 + 0.5 * t380 - 0.5 * t381 + 0.5 * t382 + 0.5 * t390
-        + 0.5 * t391 - 0.5 * t392 + 0.5 * t393 + 0.5 * t394 + 0.5 * t395 + 0.5 * t424
-        + 0.5 * t426 - 0.5 * t427 + 0.5 * t428;
-    let t496 = 0.5 * t402 - 0.5 * t401 + 0.5 * t403 + 0.5 * t404 + 0.5 * t425
-        + 0.5 * t433 + 0.5 * t434 - 0.5 * t435 + 0.5 * t436;
-    let t497 = dq1 * t482 + dq2 * t487 + dq3 * t491
+            * (p.o3z * (p.o6z * p.m6 * t16 - p.m3 * p.c3z * t3)
+                - p.o3z * p.o4z * t3 * t88) + dq4 * t284 - t321 * t395;
+    let t397 = t281 + 0.5 * t282 - t299 - t322 * t395 - t328 * t396;
+    let t398 = t281 + 0.5 * t282 + t300 + t301 + dq1 * t303 - t323 * t395 - t329 * t396
+        - t334 * t397;
+    let t399 = t311 - t285 - t286 - t287 + dq1 * t307 - t324 * t395 - t330 * t396
+        - t335 * t397 - t339 * t398;
+    let t400 = t344
+        * (t318 - 0.5 * t291 - 0.5 * t292 - 0.5 * t293 + dq1 * t314 - t325 * t395
+            - t331 * t396 - t336 * t397 - t340 * t398 - t343 * t399);
+    let t401 = t342 * t399 - t343 * t400;
+    let t402 = t338 * t398 - t339 * t401 - t340 * t400;
+    let t403 = t333 * t397 - t334 * t402 - t335 * t401 - t336 * t400;
+    let t404 = t327 * t396 - t328 * t403 - t329 * t402 - t330 * t401 - t331 * t400;
+    let t405 = dq1 * t263 + dq2 * t267 + dq3 * t270
         + dq4
-            * (t339 + t340 + t341 + t342 + t343
-                + p.m6
-                    * (p.o6z * t6 * t8 * t303 - p.o6z * t7 * t305
-                        + p.o6z * t6 * t9 * t306)) + dq5 * t495 + dq6 * t496;
-    let t498 = 0.5 * t432 - 0.5 * t429 - 0.5 * t430 - 0.5 * t431 - 0.5 * t437
-        - 0.5 * t438 - 0.5 * t439 + 0.5 * t440;
-    let t499 = dq1 * t483 + dq2 * t488 + dq3 * t492 + dq4 * t495
-        + dq5 * (p.i6zz * t8 * t316 - p.i6xx * t9 * t320) + dq6 * t498;
-    let t500 = dq1 * t484 + dq2 * t489 + dq3 * t493 + dq4 * t496 + dq5 * t498;
-    let t501 = 0.5 * t344 + 0.5 * t346 + 0.5 * t349 + 0.5 * t363 - 0.5 * t405
-        - 0.5 * t407 - 0.5 * t408 - 0.5 * t409;
-    let t502 = 0.5 * t364 + 0.5 * t367 + 0.5 * t376 - 0.5 * t422;
-    let t503 = 0.5 * t378 + 0.5 * t379 + 0.5 * t380 - 0.5 * t381 + 0.5 * t382
-        + 0.5 * t389 + 0.5 * t390 + 0.5 * t391 - 0.5 * t392 + 0.5 * t393 + 0.5 * t394
-        + 0.5 * t395 - 0.5 * t426 + 0.5 * t427 - 0.5 * t428;
-    let t504 = 0.5 * t400 - 0.5 * t401 + 0.5 * t402 + 0.5 * t403 + 0.5 * t404
-        - 0.5 * t433 - 0.5 * t434 + 0.5 * t435 - 0.5 * t436;
-    let t505 = dq1
-        * (t208 + t209 - t210 - 0.5 * t216 - t217 - t218 - 0.5 * t222 - t223 - t224
-            - 0.5 * t243 - t244 - t245 - t246 - 0.5 * t268 - t269 - t270 - t271)
-        + dq3 * t501 + dq4 * t502 + dq5 * t503 + dq6 * t504;
-    let t506 = 0.5 * t441 + 0.5 * t443 + 0.5 * t444 + 0.5 * t445;
-    let t507 = 0.5 * t447 + 0.5 * t448 + 0.5 * t449;
-    let t508 = 0.5 * t450 + t451 - t452 + 0.5 * t453 + t454 - t455 + t456;
-    let t509 = 0.5 * t457 - t458 + t459;
-    let t510 = dq3 * t506 + dq4 * t507 + dq5 * t508 + dq6 * t509;
-    let t511 = 0.5 * t462 + 0.5 * t463 + 0.5 * t464 + 0.5 * t468;
-    let t512 = t451 - t452 + t454 - t455 + t456 + 0.5 * t465 + 0.5 * t466;
-    let t513 = dq5 * t512;
-    let t514 = t459 - t458 + 0.5 * t467;
-    let t515 = dq6 * t514;
-    let t516 = dq1 * t501 + dq2 * t506
-        + dq3
-            * (p.m4 * (t460 - p.o4z * t5 * t275) - p.o3z * p.m3 * p.c3z * t3
-                + p.m5 * (t460 - p.o4z * t5 * t6 * t347 + p.o4z * t5 * t7 * t348)
-                + p.m6 * (t182 * t357 + t183 * t361 + t187 * t362)) + dq4 * t511 + t513
-        + t515;
-    let t517 = t451 - t452 + t454 - t455 + t456 + 0.5 * t469;
-    let t518 = dq5 * t517;
-    let t519 = t459 - t458 + 0.5 * t470;
-    let t520 = dq6 * t519;
-    let t521 = dq1 * t502 + dq2 * t507 + dq3 * t511
-        + dq4 * p.m6
-            * (p.o6z * t6 * t8 * t372 - p.o6z * t7 * t374 + p.o6z * t6 * t9 * t375)
-        + t518 + t520;
-    let t522 = dq5 * (p.i6zz * t6 * t8 * t9 - p.i6xx * t6 * t8 * t9);
-    let t523 = 0.5 * t471 - 0.5 * t472 - 0.5 * t473 + 0.5 * t474 - 0.5 * t475;
-    let t524 = dq6 * t523;
-    let t525 = dq1 * t503 + dq2 * t508 + dq3 * t512 + dq4 * t517 + t522 + t524;
-    let t526 = dq5 * t523;
-    let t527 = dq1 * t504 + dq2 * t509 + dq3 * t514 + dq4 * t519 + t526;
-    let t528 = 0.5 * t405 - 0.5 * t344 - 0.5 * t346 - 0.5 * t349 - 0.5 * t363
-        + 0.5 * t407 + 0.5 * t408 + 0.5 * t409;
-    let t529 = 0.5 * t410 + 0.5 * t411 + 0.5 * t414 - 0.5 * t423;
-    let t530 = 0.5 * t379 + 0.5 * t380 - 0.5 * t381 + 0.5 * t382 + 0.5 * t390
-        + 0.5 * t391 - 0.5 * t392 + 0.5 * t393 + 0.5 * t394 + 0.5 * t395 + 0.5 * t415
-        + 0.5 * t419 - 0.5 * t426 + 0.5 * t427 - 0.5 * t428;
-    let t531 = 0.5 * t402 - 0.5 * t401 + 0.5 * t403 + 0.5 * t404 + 0.5 * t421
-        - 0.5 * t433 - 0.5 * t434 + 0.5 * t435 - 0.5 * t436;
-    let t532 = dq1
-        * (-t217 - t218 - t223 - t224 - t244 - t245 - t246 - t269 - t270 - t271
-            - 0.5 * t272 - 0.5 * t274 - 0.5 * t282 - 0.5 * t291) + dq2 * t528
-        + dq4 * t529 + dq5 * t530 + dq6 * t531;
-    let t533 = 0.5 * t462 + 0.5 * t463 + 0.5 * t464 - 0.5 * t468;
-    let t534 = t513 + t515 + dq1 * t528
-        + dq2 * (-0.5 * t441 - 0.5 * t443 - 0.5 * t444 - 0.5 * t445) + dq4 * t533;
-    let t535 = dq4 * p.o4z * p.o6z * p.m6 * t4;
-    let t536 = t451 - t452 - t455 + t456 + t476 - t477;
-    let t537 = dq5 * t536;
-    let t538 = t459 - t458;
-    let t539 = dq6 * t538;
-    let t540 = t537 - t535 + t539;
-    let t541 = dq3 * p.o4z * p.o6z * p.m6 * t4;
-    let t542 = t537 - t535 + t539 + dq1 * t529 + dq2 * t533 - t541;
-    let t543 = dq3 * t536;
-    let t544 = dq4 * t536;
-    let t545 = t522 + t524 + dq1 * t530 + dq2 * t512 + t543 + t544;
-    let t546 = dq3 * t538;
-    let t547 = dq4 * t538;
-    let t548 = t526 + dq1 * t531 + dq2 * t514 + t546 + t547;
-    let t549 = 0.5 * t422 - 0.5 * t364 - 0.5 * t367 - 0.5 * t376;
-    let t550 = 0.5 * t423 - 0.5 * t410 - 0.5 * t411 - 0.5 * t414;
-    let t551 = 0.5 * t379 + 0.5 * t380 - 0.5 * t381 + 0.5 * t382 + 0.5 * t390
-        + 0.5 * t391 - 0.5 * t392 + 0.5 * t393 + 0.5 * t394 + 0.5 * t395 + 0.5 * t424
-        - 0.5 * t426 + 0.5 * t427 - 0.5 * t428;
-    let t552 = 0.5 * t402 - 0.5 * t401 + 0.5 * t403 + 0.5 * t404 + 0.5 * t425
-        - 0.5 * t433 - 0.5 * t434 + 0.5 * t435 - 0.5 * t436;
-    let t553 = dq1
-        * (-t223 - t224 - t244 - t245 - t246 - t269 - t270 - t271 - 0.5 * t292
-            - 0.5 * t298 - 0.5 * t307) + dq2 * t549 + dq3 * t550 + dq5 * t551
-        + dq6 * t552;
-    let t554 = 0.5 * t468 - 0.5 * t462 - 0.5 * t463 - 0.5 * t464;
-    let t555 = t518 + t520 + dq1 * t549 + dq2 * (-0.5 * t447 - 0.5 * t448 - 0.5 * t449)
-        + dq3 * t554;
-    let t556 = t537 + t539 + t541 + dq1 * t550 + dq2 * t554;
-    let t557 = t537 + t539;
-    let t558 = t522 + t524 + t543 + t544 + dq1 * t551 + dq2 * t517;
-    let t559 = t526 + t546 + t547 + dq1 * t552 + dq2 * t519;
-    let t560 = 0.5 * t381 - 0.5 * t378 - 0.5 * t379 - 0.5 * t380 - 0.5 * t382
-        - 0.5 * t389 - 0.5 * t390 - 0.5 * t391 + 0.5 * t392 - 0.5 * t393 - 0.5 * t394
-        - 0.5 * t395 + 0.5 * t426 - 0.5 * t427 + 0.5 * t428;
-    let t561 = 0.5 * t381 - 0.5 * t379 - 0.5 * t380 - 0.5 * t382 - 0.5 * t390
-        - 0.5 * t391 + 0.5 * t392 - 0.5 * t393 - 0.5 * t394 - 0.5 * t395 - 0.5 * t415
-        - 0.5 * t419 + 0.5 * t426 - 0.5 * t427 + 0.5 * t428;
-    let t562 = 0.5 * t381 - 0.5 * t379 - 0.5 * t380 - 0.5 * t382 - 0.5 * t390
-        - 0.5 * t391 + 0.5 * t392 - 0.5 * t393 - 0.5 * t394 - 0.5 * t395 - 0.5 * t424
-        + 0.5 * t426 - 0.5 * t427 + 0.5 * t428;
-    let t563 = 0.5 * t432 - 0.5 * t429 - 0.5 * t430 - 0.5 * t431 + 0.5 * t437
-        + 0.5 * t438 + 0.5 * t439 - 0.5 * t440;
-    let t564 = dq1 * (-0.5 * t313 - t314 - t315 - 0.5 * t324 - t325 - t326 - t327)
-        + dq2 * t560 + dq3 * t561 + dq4 * t562 + dq6 * t563;
-    let t565 = t452 - t451 - t454 + t455 - t456 - 0.5 * t465 - 0.5 * t466;
-    let t566 = t452 - t451 - t454 + t455 - t456 - 0.5 * t469;
-    let t567 = 0.5 * t471 - 0.5 * t472 - 0.5 * t473 + 0.5 * t474 + 0.5 * t475;
-    let t568 = dq6 * t567;
-    let t569 = dq1 * t560
-        + dq2 * (t452 - 0.5 * t450 - t451 - 0.5 * t453 - t454 + t455 - t456) + dq3 * t565
-        + dq4 * t566 + t568;
-    let t570 = t452 - t451 + t455 - t456 - t476 + t477;
-    let t571 = dq3 * t570;
-    let t572 = dq4 * t570;
-    let t573 = t568 + dq1 * t561 + dq2 * t565 + t571 + t572;
-    let t574 = t568 + t571 + t572 + dq1 * t562 + dq2 * t566;
-    let t575 = t478 - t479;
-    let t576 = dq1 * t563 + dq2 * t567 + dq3 * t567 + dq4 * t567 + dq5 * t575;
-    let t577 = 0.5 * t401 - 0.5 * t400 - 0.5 * t402 - 0.5 * t403 - 0.5 * t404
-        + 0.5 * t433 + 0.5 * t434 - 0.5 * t435 + 0.5 * t436;
-    let t578 = 0.5 * t401 - 0.5 * t402 - 0.5 * t403 - 0.5 * t404 - 0.5 * t421
-        + 0.5 * t433 + 0.5 * t434 - 0.5 * t435 + 0.5 * t436;
-    let t579 = 0.5 * t401 - 0.5 * t402 - 0.5 * t403 - 0.5 * t404 - 0.5 * t425
-        + 0.5 * t433 + 0.5 * t434 - 0.5 * t435 + 0.5 * t436;
-    let t580 = 0.5 * t429 + 0.5 * t430 + 0.5 * t431 - 0.5 * t432 - 0.5 * t437
-        - 0.5 * t438 - 0.5 * t439 + 0.5 * t440;
-    let t581 = dq1 * (-0.5 * t333 - t334 - t335) + dq2 * t577 + dq3 * t578 + dq4 * t579
-        + dq5 * t580;
-    let t582 = t458 - t459 - 0.5 * t467;
-    let t583 = t458 - t459 - 0.5 * t470;
-    let t584 = 0.5 * t472 - 0.5 * t471 + 0.5 * t473 - 0.5 * t474 - 0.5 * t475;
-    let t585 = dq5 * t584;
-    let t586 = dq1 * t577 + dq2 * (t458 - 0.5 * t457 - t459) + dq3 * t582 + dq4 * t583
-        + t585;
-    let t587 = t458 - t459;
-    let t588 = dq3 * t587;
-    let t589 = dq4 * t587;
-    let t590 = t585 + dq1 * t578 + dq2 * t582 + t588 + t589;
-    let t591 = t585 + t588 + t589 + dq1 * t579 + dq2 * t583;
-    let t592 = dq1 * t580 + dq2 * t584 + dq3 * t584 + dq4 * t584 + dq5 * (t479 - t478);
-    let t593 = p.i1zz
-        + p.m2
-            * (p.o2y * p.o2y * t1 * t1 + p.c2z * p.c2z * t0 * t0
-                + p.o2y * p.o2y * t0 * t0) + p.i2xx * t0 * t0 + p.i2zz * t1 * t1
-        + p.m3 * (t109 * t109 + t110 * t110 + t115 * t115) + p.i3xx * t14 * t14
-        + p.i3zz * t12 * t12 + p.m4 * (t123 * t123 + t25 * t25 + t132 * t132)
-        + p.i4xx * t26 * t26 + p.i4zz * t22 * t22
-        + p.m5 * (t142 * t142 + t143 * t143 + t144 * t144) + p.i5xx * t46 * t46
-        + p.i5yy * t47 * t47 + p.i5zz * t22 * t22
-        + p.m6 * (t168 * t168 + t169 * t169 + t172 * t172) + p.i6xx * t93 * t93
-        + p.i6yy * t47 * t47 + p.i6zz * t102 * t102;
-    let t594 = 1.0 / t593;
-    let t595 = p.i2yy + p.i3yy + p.i4yy + p.m2 * p.c2z * p.c2z
-        + p.m3 * (t108 * t108 + p.o3z * p.o3z * t3 * t3) + p.m4 * (t122 * t122 + t134)
-        + p.m5 * (t134 + t155 * t155 + t159 * t159) + t162 + t163
-        + p.m6 * (t177 * t177 + t178 * t178 + t181 * t181) + t192 + t193 + t194
-        - t197 * t197 * t593 * t594 * t594;
-    let t596 = 1.0 / t595;
-    let t597 = p.i3yy + p.i4yy + p.m3 * p.c3z * t108 + p.m4 * (t135 - p.o4z * t5 * t122)
-        + t162 + t163 + p.m5 * (t135 - p.o4z * t5 * t6 * t155 + p.o4z * t5 * t7 * t159)
-        + t192 + t193 + t194 + p.m6 * (t177 * t182 + t178 * t183 + t181 * t187)
-        - t197 * t198 * t593 * t594 * t594;
-    let t598 = p.i4yy + t162 + t163 + t192 + t193 + t194
-        + p.m6 * (p.o6z * t6 * t8 * t177 - p.o6z * t7 * t178 + p.o6z * t6 * t9 * t181)
-        - t197 * t199 * t593 * t594 * t594;
-    let t599 = t196 - t195 - t197 * t200 * t593 * t594 * t594;
-    let t600 = t188 - t197 * t201 * t593 * t594 * t594;
-    let t601 = p.i3yy + p.i4yy + p.i5yy + p.i6yy + p.m3 * p.c3z * p.c3z + t162 + t194
-        - 2.0 * t202 + p.o4z * p.o4z * p.m4 + p.o4z * p.o4z * p.m5 + p.o4z * p.o4z * p.m6
-        - t203 + t204 + t205 - t206 - t207 - t198 * t198 * t593 * t594 * t594
-        - t595 * t596 * t596 * t597 * t597;
-    let t602 = 1.0 / t601;
-    let t603 = p.i4yy + p.i5yy + p.i6yy + t162 + t194 - t202 - t203 + t204 + t205 - t206
-        - t207 - t198 * t199 * t593 * t594 * t594 - t595 * t596 * t596 * t597 * t598;
-    let t604 = t196 - t195 - t198 * t200 * t593 * t594 * t594
-        - t595 * t596 * t596 * t597 * t599;
-    let t605 = t188 - t198 * t201 * t593 * t594 * t594
-        - t595 * t596 * t596 * t597 * t600;
-    let t606 = p.i4yy + p.i5yy + p.i6yy + t162 + t194 - t203 + t204 + t205 - t206 - t207
-        - t199 * t199 * t593 * t594 * t594 - t595 * t596 * t596 * t598 * t598
-        - t601 * t602 * t602 * t603 * t603;
-    let t607 = 1.0 / t606;
-    let t608 = t196 - t195 - t199 * t200 * t593 * t594 * t594
-        - t595 * t596 * t596 * t598 * t599 - t601 * t602 * t602 * t603 * t604;
-    let t609 = t188 - t199 * t201 * t593 * t594 * t594 - t595 * t596 * t596 * t598 * t600
-        - t601 * t602 * t602 * t603 * t605;
-    let t610 = p.i5zz + p.i6zz + p.i6xx * t9 * t9 - p.i6zz * t9 * t9
-        - t200 * t200 * t593 * t594 * t594 - t595 * t596 * t596 * t599 * t599
-        - t601 * t602 * t602 * t604 * t604 - t606 * t607 * t607 * t608 * t608;
-    let t611 = 1.0 / t610;
-    let t612 = -t200 * t201 * t593 * t594 * t594 - t595 * t596 * t596 * t599 * t600
-        - t601 * t602 * t602 * t604 * t605 - t606 * t607 * t607 * t608 * t609;
-    let t613 = 1.0
-        / (p.i6yy - t201 * t201 * t593 * t594 * t594 - t595 * t596 * t596 * t600 * t600
-            - t601 * t602 * t602 * t605 * t605 - t606 * t607 * t607 * t609 * t609
-            - t610 * t611 * t611 * t612 * t612);
-    let t614 = -t197 * t594;
-    let t615 = -t198 * t594 - t596 * t597 * t614;
-    let t616 = -t596 * t597;
-    let t617 = -t199 * t594 - t596 * t598 * t614 - t602 * t603 * t615;
-    let t618 = -t596 * t598 - t602 * t603 * t616;
-    let t619 = -t602 * t603;
-    let t620 = -t200 * t594 - t596 * t599 * t614 - t602 * t604 * t615
-        - t607 * t608 * t617;
-    let t621 = -t596 * t599 - t602 * t604 * t616 - t607 * t608 * t618;
-    let t622 = -t602 * t604 - t607 * t608 * t619;
-    let t623 = -t607 * t608;
-    let t624 = -t201 * t594 - t596 * t600 * t614 - t602 * t605 * t615
-        - t607 * t609 * t617 - t611 * t612 * t620;
-    let t625 = -t596 * t600 - t602 * t605 * t616 - t607 * t609 * t618
-        - t611 * t612 * t621;
-    let t626 = -t602 * t605 - t607 * t609 * t619 - t611 * t612 * t622;
-    let t627 = -t607 * t609 - t611 * t612 * t623;
-    let t628 = -t611 * t612;
-    let t629 = t594 + t596 * t614 * t614 + t602 * t615 * t615 + t607 * t617 * t617
-        + t611 * t620 * t620 + t613 * t624 * t624;
-    let t630 = t596 * t614 + t602 * t615 * t616 + t607 * t617 * t618 + t611 * t620 * t621
-        + t613 * t624 * t625;
-    let t631 = t602 * t615 + t607 * t617 * t619 + t611 * t620 * t622
-        + t613 * t624 * t626;
-    let t632 = t607 * t617 + t611 * t620 * t623 + t613 * t624 * t627;
-    let t633 = t611 * t620 + t613 * t624 * t628;
-    let t634 = t613 * t624;
-    let t635 = t596 + t602 * t616 * t616 + t607 * t618 * t618 + t611 * t621 * t621
-        + t613 * t625 * t625;
-    let t636 = t602 * t616 + t607 * t618 * t619 + t611 * t621 * t622
-        + t613 * t625 * t626;
-    let t637 = t607 * t618 + t611 * t621 * t623 + t613 * t625 * t627;
-    let t638 = t611 * t621 + t613 * t625 * t628;
-    let t639 = t613 * t625;
-    let t640 = t602 + t607 * t619 * t619 + t611 * t622 * t622 + t613 * t626 * t626;
-    let t641 = t607 * t619 + t611 * t622 * t623 + t613 * t626 * t627;
-    let t642 = t611 * t622 + t613 * t626 * t628;
-    let t643 = t613 * t626;
-    let t644 = t607 + t611 * t623 * t623 + t613 * t627 * t627;
-    let t645 = t611 * t623 + t613 * t627 * t628;
-    let t646 = t613 * t627;
-    let t647 = t611 + t613 * t628 * t628;
-    let t648 = t613 * t628;
+            * (t7 * (t228 + t6 * (t225 + t1 * (t3 * t4 * t68 - t138)))
+                + p.o6z * p.m6 * (t230 + t0 * (t152 - t2 * t5 * t22))) + dq5 * t273
+        + dq6 * t274;
+    let t406 = t281 + 0.5 * t282 + dq1 * t277 + dq2 * t280 + dq3 * t284
+        + dq4 * p.o6z * p.m6 * (p.o3z * t16 - p.o4z * t4) - t321 * t405;
+    let t407 = t281 + 0.5 * t282 - t299 + dq1 * t296 - t300 - t301 - t322 * t405
+        - t328 * t406;
+    let t408 = t281 + 0.5 * t282 - t323 * t405 - t329 * t406 - t334 * t407;
+    let t409 = t311 - t285 - t286 - t287 + dq1 * t308 - t324 * t405 - t330 * t406
+        - t335 * t407 - t339 * t408;
+    let t410 = t344
+        * (t318 - 0.5 * t291 - 0.5 * t292 - 0.5 * t293 + dq1 * t315 - t325 * t405
+            - t331 * t406 - t336 * t407 - t340 * t408 - t343 * t409);
+    let t411 = t342 * t409 - t343 * t410;
+    let t412 = t338 * t408 - t339 * t411 - t340 * t410;
+    let t413 = t333 * t407 - t334 * t412 - t335 * t411 - t336 * t410;
+    let t414 = t327 * t406 - t328 * t413 - t329 * t412 - t330 * t411 - t331 * t410;
+    let t415 = dq1 * t264 + dq2 * t268 + dq3 * t271 + dq4 * t273
+        + dq5 * t9
+            * (p.i6xx * (t0 * (t244 + t245) + t1 * (t246 - t247))
+                + p.i6zz * (t0 * (-t244 - t245) + t1 * (t247 - t246))) + dq6 * t275;
+    let t416 = dq1 * t278 + t285 + t286 + t287 + t288 + t290 - t321 * t415;
+    let t417 = t285 + t286 + t287 + t288 + t290 + dq1 * t297 - t322 * t415 - t328 * t416;
+    let t418 = t285 + t286 + t287 + t288 + t290 + dq1 * t304 - t323 * t415 - t329 * t416
+        - t334 * t417;
+    let t419 = dq6 * t312 - t324 * t415 - t330 * t416 - t335 * t417 - t339 * t418;
+    let t420 = t344
+        * (dq1 * t316 + dq2 * t317 + dq3 * t317 + dq4 * t317 + dq5 * (t193 - t192)
+            - t325 * t415 - t331 * t416 - t336 * t417 - t340 * t418 - t343 * t419);
+    let t421 = t342 * t419 - t343 * t420;
+    let t422 = t338 * t418 - t339 * t421 - t340 * t420;
+    let t423 = t333 * t417 - t334 * t422 - t335 * t421 - t336 * t420;
+    let t424 = t327 * t416 - t328 * t423 - t329 * t422 - t330 * t421 - t331 * t420;
+    let t425 = dq1 * t265 + dq2 * t269 + dq3 * t272 + dq4 * t274 + dq5 * t275;
+    let t426 = dq1 * t279 + 0.5 * t291 + 0.5 * t292 + 0.5 * t293 + t294 - t321 * t425;
+    let t427 = 0.5 * t291 + 0.5 * t292 + 0.5 * t293 + t294 + dq1 * t298 - t322 * t425
+        - t328 * t426;
+    let t428 = 0.5 * t291 + 0.5 * t292 + 0.5 * t293 + t294 + dq1 * t305 - t323 * t425
+        - t329 * t426 - t334 * t427;
+    let t429 = dq1 * t309 + dq2 * t310 + dq3 * t310 + dq4 * t310 + dq5 * t312
+        - t324 * t425 - t330 * t426 - t335 * t427 - t339 * t428;
+    let t430 = t344
+        * (-t325 * t425 - t331 * t426 - t336 * t427 - t340 * t428 - t343 * t429);
+    let t431 = t342 * t429 - t343 * t430;
+    let t432 = t338 * t428 - t339 * t431 - t340 * t430;
+    let t433 = t333 * t427 - t334 * t432 - t335 * t431 - t336 * t430;
+    let t434 = t327 * t426 - t328 * t433 - t329 * t432 - t330 * t431 - t331 * t430;
     (
         [
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -1965,113 +1415,24 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -t485 * t629 - t505 * t630 - t532 * t631 - t553 * t632 - t564 * t633
-                    - t581 * t634,
-                -t490 * t629 - t510 * t630 - t534 * t631 - t555 * t632 - t569 * t633
-                    - t586 * t634,
-                -t494 * t629 - t516 * t630 - t540 * t631 - t556 * t632 - t573 * t633
-                    - t590 * t634,
-                -t497 * t629 - t521 * t630 - t542 * t631 - t557 * t632 - t574 * t633
-                    - t591 * t634,
-                -t499 * t629 - t525 * t630 - t545 * t631 - t558 * t632
-                    - dq6 * t575 * t633 - t592 * t634,
-                -t500 * t629 - t527 * t630 - t548 * t631 - t559 * t632 - t576 * t633,
+                -(t320 * t375 - t321 * t384 - t322 * t383 - t323 * t382 - t324 * t381
+                    - t325 * t380),
+                -(t320 * t385 - t321 * t394 - t322 * t393 - t323 * t392 - t324 * t391
+                    - t325 * t390),
+                -(t320 * t395 - t321 * t404 - t322 * t403 - t323 * t402 - t324 * t401
+                    - t325 * t400),
+                -(t320 * t405 - t321 * t414 - t322 * t413 - t323 * t412 - t324 * t411
+                    - t325 * t410),
+                -(t320 * t415 - t321 * t424 - t322 * t423 - t323 * t422 - t324 * t421
+                    - t325 * t420),
+                -(t320 * t425 - t321 * t434 - t322 * t433 - t323 * t432 - t324 * t431
+                    - t325 * t430),
             ],
-            [
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                -t485 * t630 - t505 * t635 - t532 * t636 - t553 * t637 - t564 * t638
-                    - t581 * t639,
-                -t490 * t630 - t510 * t635 - t534 * t636 - t555 * t637 - t569 * t638
-                    - t586 * t639,
-                -t494 * t630 - t516 * t635 - t540 * t636 - t556 * t637 - t573 * t638
-                    - t590 * t639,
-                -t497 * t630 - t521 * t635 - t542 * t636 - t557 * t637 - t574 * t638
-                    - t591 * t639,
-                -t499 * t630 - t525 * t635 - t545 * t636 - t558 * t637
-                    - dq6 * t575 * t638 - t592 * t639,
-                -t500 * t630 - t527 * t635 - t548 * t636 - t559 * t637 - t576 * t638,
-            ],
-            [
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                -t485 * t631 - t505 * t636 - t532 * t640 - t553 * t641 - t564 * t642
-                    - t581 * t643,
-                -t490 * t631 - t510 * t636 - t534 * t640 - t555 * t641 - t569 * t642
-                    - t586 * t643,
-                -t494 * t631 - t516 * t636 - t540 * t640 - t556 * t641 - t573 * t642
-                    - t590 * t643,
-                -t497 * t631 - t521 * t636 - t542 * t640 - t557 * t641 - t574 * t642
-                    - t591 * t643,
-                -t499 * t631 - t525 * t636 - t545 * t640 - t558 * t641
-                    - dq6 * t575 * t642 - t592 * t643,
-                -t500 * t631 - t527 * t636 - t548 * t640 - t559 * t641 - t576 * t642,
-            ],
-            [
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                -t485 * t632 - t505 * t637 - t532 * t641 - t553 * t644 - t564 * t645
-                    - t581 * t646,
-                -t490 * t632 - t510 * t637 - t534 * t641 - t555 * t644 - t569 * t645
-                    - t586 * t646,
-                -t494 * t632 - t516 * t637 - t540 * t641 - t556 * t644 - t573 * t645
-                    - t590 * t646,
-                -t497 * t632 - t521 * t637 - t542 * t641 - t557 * t644 - t574 * t645
-                    - t591 * t646,
-                -t499 * t632 - t525 * t637 - t545 * t641 - t558 * t644
-                    - dq6 * t575 * t645 - t592 * t646,
-                -t500 * t632 - t527 * t637 - t548 * t641 - t559 * t644 - t576 * t645,
-            ],
-            [
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                -t485 * t633 - t505 * t638 - t532 * t642 - t553 * t645 - t564 * t647
-                    - t581 * t648,
-                -t490 * t633 - t510 * t638 - t534 * t642 - t555 * t645 - t569 * t647
-                    - t586 * t648,
-                -t494 * t633 - t516 * t638 - t540 * t642 - t556 * t645 - t573 * t647
-                    - t590 * t648,
-                -t497 * t633 - t521 * t638 - t542 * t642 - t557 * t645 - t574 * t647
-                    - t591 * t648,
-                -t499 * t633 - t525 * t638 - t545 * t642 - t558 * t645
-                    - dq6 * t575 * t647 - t592 * t648,
-                -t500 * t633 - t527 * t638 - t548 * t642 - t559 * t645 - t576 * t647,
-            ],
-            [
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                -t485 * t634 - t505 * t639 - t532 * t643 - t553 * t646 - t564 * t648
-                    - t581 * t613,
-                -t490 * t634 - t510 * t639 - t534 * t643 - t555 * t646 - t569 * t648
-                    - t586 * t613,
-                -t494 * t634 - t516 * t639 - t540 * t643 - t556 * t646 - t573 * t648
-                    - t590 * t613,
-                -t497 * t634 - t521 * t639 - t542 * t643 - t557 * t646 - t574 * t648
-                    - t591 * t613,
-                -t499 * t634 - t525 * t639 - t545 * t643 - t558 * t646
-                    - dq6 * t575 * t648 - t592 * t613,
-                -t500 * t634 - t527 * t639 - t548 * t643 - t559 * t646 - t576 * t648,
-            ],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t384, -t394, -t404, -t414, -t424, -t434],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t383, -t393, -t403, -t413, -t423, -t433],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t382, -t392, -t402, -t412, -t422, -t432],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t381, -t391, -t401, -t411, -t421, -t431],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t380, -t390, -t400, -t410, -t420, -t430],
         ],
         [
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -2080,12 +1441,42 @@ pub fn state_matrices(
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            [t629, t630, t631, t632, t633, t634],
-            [t630, t635, t636, t637, t638, t639],
-            [t631, t636, t640, t641, t642, t643],
-            [t632, t637, t641, t644, t645, t646],
-            [t633, t638, t642, t645, t647, t648],
-            [t634, t639, t643, t646, t648, t613],
+            [
+                t320 + t327 * t345 * t345 + t333 * t346 * t346 + t338 * t348 * t348
+                    + t342 * t351 * t351 + t344 * t355 * t355,
+                t360,
+                t361,
+                t362,
+                t363,
+                t364,
+            ],
+            [
+                t360,
+                t327 + t333 * t347 * t347 + t338 * t349 * t349 + t342 * t352 * t352
+                    + t344 * t356 * t356,
+                t365,
+                t366,
+                t367,
+                t368,
+            ],
+            [
+                t361,
+                t365,
+                t333 + t338 * t350 * t350 + t342 * t353 * t353 + t344 * t357 * t357,
+                t369,
+                t370,
+                t371,
+            ],
+            [
+                t362,
+                t366,
+                t369,
+                t338 + t342 * t354 * t354 + t344 * t358 * t358,
+                t372,
+                t373,
+            ],
+            [t363, t367, t370, t372, t342 + t344 * t359 * t359, t374],
+            [t364, t368, t371, t373, t374, t344],
         ],
     )
 }
@@ -2112,853 +1503,515 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t7 = q5.sin();
     let t8 = q6.cos();
     let t9 = q6.sin();
-    let t10 = t1 * t2;
-    let t11 = t0 * t3;
+    let t10 = t2 * t5;
+    let t11 = t3 * t4;
     let t12 = -t10 - t11;
-    let t13 = p.o3z * t0;
-    let t14 = t1 * t3 - t0 * t2;
-    let t15 = p.o3z * t1;
-    let t16 = p.o4z * t3;
-    let t17 = p.o4z * t2;
-    let t18 = t0 * t2 * t4;
-    let t19 = t0 * t3 * t5;
-    let t20 = t1 * t2 * t5;
-    let t21 = t1 * t3 * t4;
-    let t22 = t19 - t18 + t20 + t21;
-    let t23 = p.o4z * t1 * t3;
-    let t24 = p.o4z * t0 * t2;
-    let t25 = t13 - t23 + t24;
-    let t26 = t0 * t2 * t5 + t0 * t3 * t4 + t1 * t2 * t4 - t1 * t3 * t5;
-    let t27 = p.o4z * t0 * t3;
-    let t28 = p.o4z * t1 * t2;
-    let t29 = -t15 - t27 - t28;
-    let t30 = p.o3y + p.o5y;
-    let t31 = t0 * t2 * t4 * t6;
-    let t32 = t0 * t3 * t5 * t6;
-    let t33 = t1 * t2 * t5 * t6;
-    let t34 = t1 * t3 * t4 * t6;
-    let t35 = t32 - t31 + t33 + t34;
-    let t36 = t0 * t2 * t4 * t7;
-    let t37 = t0 * t3 * t5 * t7;
-    let t38 = t1 * t2 * t5 * t7;
-    let t39 = t1 * t3 * t4 * t7;
-    let t40 = t36 - t37 - t38 - t39;
-    let t41 = p.o2y + p.o3y + p.o5y;
-    let t42 = t0 * t2 * t5 * t6;
-    let t43 = t0 * t3 * t4 * t6;
-    let t44 = t1 * t2 * t4 * t6;
-    let t45 = t1 * t3 * t5 * t6;
-    let t46 = t42 + t43 + t44 - t45;
-    let t47 = t1 * t3 * t5 * t7 - t0 * t2 * t5 * t7 - t0 * t3 * t4 * t7
-        - t1 * t2 * t4 * t7;
-    let t48 = t2 * t4 * t9;
-    let t49 = t2 * t5 * t6 * t8;
-    let t50 = t3 * t4 * t6 * t8;
-    let t51 = t3 * t5 * t9;
-    let t52 = t51 - t48 - t49 - t50;
-    let t53 = t2 * t4 * t8;
-    let t54 = t2 * t5 * t6 * t9;
-    let t55 = t3 * t4 * t6 * t9;
-    let t56 = t3 * t5 * t8;
-    let t57 = t53 - t54 - t55 - t56;
-    let t58 = p.o6z * t2 * t4;
-    let t59 = p.o6z * t3 * t5;
-    let t60 = t16 + t58 - t59;
-    let t61 = t2 * t5 * t9 - t2 * t4 * t6 * t8 + t3 * t4 * t9 + t3 * t5 * t6 * t8;
-    let t62 = t2 * t4 * t6 * t9;
-    let t63 = t2 * t5 * t8;
-    let t64 = t3 * t4 * t8;
-    let t65 = t3 * t5 * t6 * t9;
-    let t66 = t65 - t62 - t63 - t64;
-    let t67 = p.o6z * t3 * t4;
-    let t68 = p.o6z * t2 * t5;
-    let t69 = p.o3z + t17 - t67 - t68;
-    let t70 = t0 * t2 * t4 * t6 * t8;
-    let t71 = t0 * t2 * t5 * t9;
-    let t72 = t0 * t3 * t4 * t9;
-    let t73 = t0 * t3 * t5 * t6 * t8;
-    let t74 = t1 * t2 * t4 * t9;
-    let t75 = t1 * t2 * t5 * t6 * t8;
-    let t76 = t1 * t3 * t4 * t6 * t8;
-    let t77 = t1 * t3 * t5 * t9;
-    let t78 = t71 - t70 + t72 + t73 + t74 + t75 + t76 - t77;
-    let t79 = t0 * t2 * t4 * t6 * t9;
-    let t80 = t0 * t2 * t5 * t8;
-    let t81 = t0 * t3 * t4 * t8;
-    let t82 = t0 * t3 * t5 * t6 * t9;
-    let t83 = t1 * t2 * t4 * t8;
-    let t84 = t1 * t2 * t5 * t6 * t9;
-    let t85 = t1 * t3 * t4 * t6 * t9;
-    let t86 = t1 * t3 * t5 * t8;
-    let t87 = t82 - t79 - t80 - t81 - t83 + t84 + t85 + t86;
-    let t88 = p.o6z * t0 * t2 * t5;
-    let t89 = p.o6z * t0 * t3 * t4;
-    let t90 = p.o6z * t1 * t2 * t4;
-    let t91 = p.o6z * t1 * t3 * t5;
-    let t92 = t13 - t23 + t24 - t88 - t89 - t90 + t91;
-    let t93 = t0 * t2 * t4 * t9 + t0 * t2 * t5 * t6 * t8 + t0 * t3 * t4 * t6 * t8
-        - t0 * t3 * t5 * t9 + t1 * t2 * t4 * t6 * t8 - t1 * t2 * t5 * t9
-        - t1 * t3 * t4 * t9 - t1 * t3 * t5 * t6 * t8;
-    let t94 = t0 * t2 * t4 * t8;
-    let t95 = t0 * t2 * t5 * t6 * t9;
-    let t96 = t0 * t3 * t4 * t6 * t9;
-    let t97 = t0 * t3 * t5 * t8;
-    let t98 = t1 * t2 * t4 * t6 * t9;
-    let t99 = t1 * t2 * t5 * t8;
-    let t100 = t1 * t3 * t4 * t8;
-    let t101 = t1 * t3 * t5 * t6 * t9;
-    let t102 = t95 - t94 + t96 + t97 + t98 + t99 + t100 - t101;
-    let t103 = p.o6z * t0 * t2 * t4;
-    let t104 = p.o6z * t0 * t3 * t5;
-    let t105 = p.o6z * t1 * t2 * t5;
-    let t106 = p.o6z * t1 * t3 * t4;
-    let t107 = t104 - t15 - t27 - t28 - t103 + t105 + t106;
-    let t108 = p.c3z + p.o3z * t2;
-    let t109 = p.o2y * t0 * t3 + p.o2y * t1 * t2 + p.o3y * t0 * t3 + p.o3y * t1 * t2;
-    let t110 = t13 + p.c3z * t0 * t2 - p.c3z * t1 * t3;
-    let t111 = p.o2y * t0 * t2;
-    let t112 = p.o2y * t1 * t3;
-    let t113 = p.o3y * t0 * t2;
-    let t114 = p.o3y * t1 * t3;
-    let t115 = t112 - t111 - t113 + t114;
-    let t116 = p.o3z * t2 * t4;
-    let t117 = p.o3z * t3 * t5;
-    let t118 = p.o4z * t4;
-    let t119 = t117 - t116 - t118;
-    let t120 = p.o3z * t2 * t5;
-    let t121 = p.o3z * t3 * t4;
-    let t122 = -t120 - t121 - p.o4z * t5;
-    let t123 = p.o2y * t0 * t2 * t4 - p.o2y * t0 * t3 * t5 - p.o2y * t1 * t2 * t5
-        - p.o2y * t1 * t3 * t4 + p.o3y * t0 * t2 * t4 - p.o3y * t0 * t3 * t5
-        - p.o3y * t1 * t2 * t5 - p.o3y * t1 * t3 * t4;
-    let t124 = p.o2y * t0 * t2 * t5;
-    let t125 = p.o2y * t0 * t3 * t4;
-    let t126 = p.o2y * t1 * t2 * t4;
-    let t127 = p.o2y * t1 * t3 * t5;
-    let t128 = p.o3y * t0 * t2 * t5;
-    let t129 = p.o3y * t0 * t3 * t4;
-    let t130 = p.o3y * t1 * t2 * t4;
-    let t131 = p.o3y * t1 * t3 * t5;
-    let t132 = t124 + t125 + t126 - t127 + t128 + t129 + t130 - t131;
-    let t133 = t116 - t117 + t118;
-    let t134 = t133 * t133;
-    let t135 = p.o4z * t4 * t133;
-    let t136 = t7 * t41;
-    let t137 = t25 * t35 + t136 + t29 * t46;
-    let t138 = t6 * t41;
-    let t139 = t25 * t40 + t138 + t29 * t47;
-    let t140 = t47 * t122;
-    let t141 = t22 * t139;
-    let t142 = t140 - t141;
-    let t143 = t22 * t137 - t46 * t122;
-    let t144 = t46 * t139 - t47 * t137;
-    let t145 = p.o3z * t2 * t4 * t6;
-    let t146 = p.o3z * t3 * t5 * t6;
-    let t147 = p.o4z * t4 * t6;
-    let t148 = p.o3z * t2 * t4 * t7;
-    let t149 = p.o3z * t3 * t5 * t7;
-    let t150 = p.o4z * t4 * t7;
-    let t151 = p.o3y * t6 + t148 - t149 + t150 + p.o5y * t6;
-    let t152 = p.o3z * t2 * t5 * t6;
-    let t153 = p.o3z * t3 * t4 * t6;
-    let t154 = p.o4z * t5 * t6;
-    let t155 = -t152 - t153 - t154;
-    let t156 = p.o3z * t2 * t5 * t7;
-    let t157 = p.o3z * t3 * t4 * t7;
-    let t158 = p.o4z * t5 * t7;
-    let t159 = t156 + t157 + t158;
-    let t160 = p.i5xx * t7 * t46;
-    let t161 = p.i5yy * t6 * t47;
-    let t162 = p.i5xx * t7 * t7;
-    let t163 = p.i5yy * t6 * t6;
-    let t164 = t78 * t92 + t7 * t8 * t41 + t93 * t107;
-    let t165 = t138 + t40 * t92 + t47 * t107;
-    let t166 = t7 * t9 * t41;
-    let t167 = t87 * t92 + t166 + t102 * t107;
-    let t168 = t47 * t167 - t102 * t165;
-    let t169 = t102 * t164 - t93 * t167;
-    let t170 = t93 * t165;
-    let t171 = t47 * t164;
-    let t172 = t170 - t171;
-    let t173 = t52 * t60 + t7 * t8 * t30 + t61 * t69;
-    let t174 = t7 * t9 * t30;
-    let t175 = t57 * t60 + t174 + t66 * t69;
-    let t176 = t7 * t9 * t151;
-    let t177 = t6 * t175 - t176;
-    let t178 = t7 * t9 * t173 - t7 * t8 * t175;
-    let t179 = t7 * t8 * t151;
-    let t180 = t6 * t173;
-    let t181 = t179 - t180;
-    let t182 = p.o6z * t6 * t8 - p.o4z * t4 * t9 - p.o4z * t5 * t6 * t8;
-    let t183 = t158 - p.o6z * t7;
-    let t184 = p.o4z * t4 * t8;
-    let t185 = p.o4z * t5 * t6 * t9;
-    let t186 = p.o6z * t6 * t9;
-    let t187 = t184 - t185 + t186;
-    let t188 = p.i6yy * t6;
-    let t189 = p.i6xx * t7 * t8 * t93;
-    let t190 = p.i6yy * t6 * t47;
-    let t191 = p.i6zz * t7 * t9 * t102;
-    let t192 = p.i6xx * t7 * t7 * t8 * t8;
-    let t193 = p.i6yy * t6 * t6;
-    let t194 = p.i6zz * t7 * t7 * t9 * t9;
-    let t195 = p.i6xx * t7 * t8 * t9;
-    let t196 = p.i6zz * t7 * t8 * t9;
-    let t197 = p.o2y * p.m2 * p.c2z * t1 + p.m3 * (t108 * t109 + p.o3z * t3 * t115)
-        + p.m4 * (t122 * t123 + t132 * t133)
-        + p.m5 * (t142 * t155 + t143 * t159 + t133 * t144) + t160 + t161
-        + p.m6 * (t168 * t177 + t169 * t178 + t172 * t181) + t189 + t190 + t191;
-    let t198 = p.m3 * p.c3z * t109 + p.m4 * (p.o4z * t4 * t132 - p.o4z * t5 * t123)
-        + t160 + t161
-        + p.m5 * (p.o4z * t5 * t7 * t143 - p.o4z * t5 * t6 * t142 + p.o4z * t4 * t144)
-        + t189 + t190 + t191 + p.m6 * (t168 * t182 + t169 * t183 + t172 * t187);
-    let t199 = t160 + t161 + t189 + t190 + t191
-        + p.m6 * (p.o6z * t6 * t8 * t168 - p.o6z * t7 * t169 + p.o6z * t6 * t9 * t172);
-    let t200 = p.i5zz * t22 - p.i6xx * t9 * t93 + p.i6zz * t8 * t102;
-    let t201 = p.i6yy * t1 * t3 * t5 * t7 - p.i6yy * t0 * t2 * t5 * t7
-        - p.i6yy * t0 * t3 * t4 * t7 - p.i6yy * t1 * t2 * t4 * t7;
-    let t202 = p.o4z * p.o6z * p.m6 * t5;
-    let t203 = p.i5yy * t7 * t7;
-    let t204 = p.o6z * p.o6z * p.m6;
-    let t205 = p.i6xx * t7 * t7;
-    let t206 = p.i6xx * t7 * t7 * t9 * t9;
-    let t207 = p.i6yy * t7 * t7;
-    let t208 = p.m2 * p.c2z * p.c2z * t0 * t1;
-    let t209 = p.i2xx * t0 * t1;
-    let t210 = p.i2zz * t0 * t1;
-    let t211 = t111 - t112 + t113 - t114;
-    let t212 = t109 * t211;
-    let t213 = p.c3z * t1 * t2;
-    let t214 = p.c3z * t0 * t3;
-    let t215 = t109 * t115;
-    let t216 = p.m3 * (2.0 * t212 + 2.0 * t110 * (-t15 - t213 - t214) + 2.0 * t215);
-    let t217 = p.i3xx * t14 * (t10 + t11);
-    let t218 = p.i3zz * t12 * t14;
-    let t219 = t127 - t124 - t125 - t126 - t128 - t129 - t130 + t131;
-    let t220 = t123 * t219;
-    let t221 = t123 * t132;
-    let t222 = p.m4 * (2.0 * t220 + 2.0 * t25 * t29 + 2.0 * t221);
-    let t223 = p.i4xx * t26 * (t18 - t19 - t20 - t21);
-    let t224 = p.i4zz * t22 * t26;
-    let t225 = t37 - t36 + t38 + t39;
-    let t226 = t122 * t225;
-    let t227 = t26 * t139;
-    let t228 = t25 * t47;
-    let t229 = t23 - t13 - t24;
-    let t230 = t29 * t225;
-    let t231 = t29 * t40 + t228 + t47 * t229 + t230;
-    let t232 = t226 - t227 - t22 * t231;
-    let t233 = t26 * t137;
-    let t234 = t25 * t46;
-    let t235 = t31 - t32 - t33 - t34;
-    let t236 = t29 * t235;
-    let t237 = t29 * t35 + t234 + t46 * t229 + t236;
-    let t238 = t122 * t235;
-    let t239 = t233 + t22 * t237 - t238;
-    let t240 = t139 * t235;
-    let t241 = t137 * t225;
-    let t242 = t240 + t46 * t231 - t241 - t47 * t237;
-    let t243 = p.m5 * (2.0 * t142 * t232 + 2.0 * t143 * t239 + 2.0 * t144 * t242);
-    let t244 = p.i5xx * t46 * t235;
-    let t245 = p.i5yy * t47 * t225;
-    let t246 = p.i5zz * t22 * t26;
-    let t247 = t167 * t225;
-    let t248 = t92 * t102;
-    let t249 = t79 + t80 + t81 - t82 + t83 - t84 - t85 - t86;
-    let t250 = t107 * t249;
-    let t251 = t23 - t13 - t24 + t88 + t89 + t90 - t91;
-    let t252 = t248 + t87 * t107 + t250 + t102 * t251;
-    let t253 = t165 * t249;
-    let t254 = t47 * t92;
-    let t255 = t107 * t225;
-    let t256 = t254 + t40 * t107 + t255 + t47 * t251;
-    let t257 = t247 + t47 * t252 - t253 - t102 * t256;
-    let t258 = t164 * t249;
-    let t259 = t92 * t93;
-    let t260 = t70 - t71 - t72 - t73 - t74 - t75 - t76 + t77;
-    let t261 = t107 * t260;
-    let t262 = t259 + t78 * t107 + t261 + t93 * t251;
-    let t263 = t167 * t260;
-    let t264 = t258 + t102 * t262 - t263 - t93 * t252;
-    let t265 = t165 * t260;
-    let t266 = t164 * t225;
-    let t267 = t265 + t93 * t256 - t266 - t47 * t262;
-    let t268 = p.m6 * (2.0 * t168 * t257 + 2.0 * t169 * t264 + 2.0 * t172 * t267);
-    let t269 = p.i6xx * t93 * t260;
-    let t270 = p.i6yy * t47 * t225;
-    let t271 = p.i6zz * t102 * t249;
-    let t272 = p.m3 * (2.0 * t212 + 2.0 * t215 + 2.0 * t110 * (-t213 - t214));
-    let t273 = -t27 - t28;
-    let t274 = p.m4 * (2.0 * t220 + 2.0 * t221 + 2.0 * t25 * t273);
-    let t275 = t117 - t116;
-    let t276 = t23 - t24;
-    let t277 = t228 + t230 + t40 * t273 + t47 * t276;
-    let t278 = t226 - t227 + t47 * t275 - t22 * t277;
-    let t279 = t234 + t236 + t35 * t273 + t46 * t276;
-    let t280 = t233 - t238 + t22 * t279 - t46 * t275;
-    let t281 = t240 - t241 + t46 * t277 - t47 * t279;
-    let t282 = p.m5 * (2.0 * t142 * t278 + 2.0 * t143 * t280 + 2.0 * t144 * t281);
-    let t283 = t104 - t27 - t28 - t103 + t105 + t106;
-    let t284 = t23 - t24 + t88 + t89 + t90 - t91;
-    let t285 = t248 + t250 + t87 * t283 + t102 * t284;
-    let t286 = t254 + t255 + t40 * t283 + t47 * t284;
-    let t287 = t247 - t253 + t47 * t285 - t102 * t286;
-    let t288 = t259 + t261 + t78 * t283 + t93 * t284;
-    let t289 = t258 - t263 + t102 * t288 - t93 * t285;
-    let t290 = t265 - t266 + t93 * t286 - t47 * t288;
-    let t291 = p.m6 * (2.0 * t168 * t287 + 2.0 * t169 * t289 + 2.0 * t172 * t290);
-    let t292 = p.m4 * (2.0 * t220 + 2.0 * t221);
-    let t293 = t228 + t230;
-    let t294 = t226 - t227 + t47 * t119 - t22 * t293;
-    let t295 = t234 + t236;
-    let t296 = t233 - t238 + t22 * t295 - t46 * t119;
-    let t297 = t240 - t241 + t46 * t293 - t47 * t295;
-    let t298 = p.m5 * (2.0 * t142 * t294 + 2.0 * t143 * t296 + 2.0 * t144 * t297);
-    let t299 = t104 - t103 + t105 + t106;
-    let t300 = t88 + t89 + t90 - t91;
-    let t301 = t248 + t250 + t87 * t299 + t102 * t300;
-    let t302 = t254 + t255 + t40 * t299 + t47 * t300;
-    let t303 = t247 - t253 + t47 * t301 - t102 * t302;
-    let t304 = t259 + t261 + t78 * t299 + t93 * t300;
-    let t305 = t258 - t263 + t102 * t304 - t93 * t301;
-    let t306 = t265 - t266 + t93 * t302 - t47 * t304;
-    let t307 = p.m6 * (2.0 * t168 * t303 + 2.0 * t169 * t305 + 2.0 * t172 * t306);
-    let t308 = t45 - t42 - t43 - t44;
-    let t309 = t25 * t235 - t136 + t29 * t308;
-    let t310 = t122 * t308 - t22 * t309;
-    let t311 = t141 - t140;
-    let t312 = t46 * t309 - t137 * t308;
-    let t313 = p.m5 * (2.0 * t142 * t310 + 2.0 * t143 * t311 + 2.0 * t144 * t312);
-    let t314 = p.i5xx * t46 * t47;
-    let t315 = p.i5yy * t47 * t308;
-    let t316 = t1 * t3 * t5 * t7 * t9 - t0 * t2 * t5 * t7 * t9 - t0 * t3 * t4 * t7 * t9
-        - t1 * t2 * t4 * t7 * t9;
-    let t317 = t92
-        * (t0 * t2 * t4 * t7 * t9 - t0 * t3 * t5 * t7 * t9 - t1 * t2 * t5 * t7 * t9
-            - t1 * t3 * t4 * t7 * t9) + t6 * t9 * t41 + t107 * t316;
-    let t318 = t92 * t235 - t136 + t107 * t308;
-    let t319 = t167 * t308 + t47 * t317 - t165 * t316 - t102 * t318;
-    let t320 = t1 * t3 * t5 * t7 * t8 - t0 * t2 * t5 * t7 * t8 - t0 * t3 * t4 * t7 * t8
-        - t1 * t2 * t4 * t7 * t8;
-    let t321 = t92
-        * (t0 * t2 * t4 * t7 * t8 - t0 * t3 * t5 * t7 * t8 - t1 * t2 * t5 * t7 * t8
-            - t1 * t3 * t4 * t7 * t8) + t6 * t8 * t41 + t107 * t320;
-    let t322 = t164 * t316 + t102 * t321 - t167 * t320 - t93 * t317;
-    let t323 = t165 * t320 + t93 * t318 - t164 * t308 - t47 * t321;
-    let t324 = p.m6 * (2.0 * t168 * t319 + 2.0 * t169 * t322 + 2.0 * t172 * t323);
-    let t325 = p.i6xx * t93 * t320;
-    let t326 = p.i6yy * t47 * t308;
-    let t327 = p.i6zz * t102 * t316;
-    let t328 = t171 - t170;
-    let t329 = t94 - t95 - t96 - t97 - t98 - t99 - t100 + t101;
-    let t330 = t92 * t249 - t166 + t107 * t329;
-    let t331 = t102 * t330 - t167 * t329;
-    let t332 = t165 * t329 - t47 * t330;
-    let t333 = p.m6 * (2.0 * t168 * t328 + 2.0 * t169 * t331 + 2.0 * t172 * t332);
-    let t334 = p.i6xx * t93 * t329;
-    let t335 = p.i6zz * t93 * t102;
-    let t336 = t108 * t211;
-    let t337 = t122 * t219;
-    let t338 = t123 * t133;
-    let t339 = p.i5xx * t7 * t235;
-    let t340 = p.i5yy * t6 * t225;
-    let t341 = p.i6xx * t7 * t8 * t260;
-    let t342 = p.i6yy * t6 * t225;
-    let t343 = p.i6zz * t7 * t9 * t249;
-    let t344 = p.m3 * (t336 + p.o3z * t2 * t115);
-    let t345 = -t120 - t121;
-    let t346 = p.m4 * (t337 + t338 + t123 * t275 + t132 * t345);
-    let t347 = t146 - t145;
-    let t348 = t148 - t149;
-    let t349 = p.m5
-        * (t155 * t278 + t142 * t347 + t159 * t280 + t143 * t348 + t144 * t345
-            + t133 * t281);
-    let t350 = t60 * t66;
-    let t351 = t17 - t67 - t68;
-    let t352 = t54 - t53 + t55 + t56;
-    let t353 = t69 * t352;
-    let t354 = t59 - t16 - t58;
-    let t355 = t350 + t57 * t351 + t353 + t66 * t354;
-    let t356 = -t156 - t157;
-    let t357 = t6 * t355 - t7 * t9 * t356;
-    let t358 = t60 * t61;
-    let t359 = t69 * (t48 + t49 + t50 - t51);
-    let t360 = t358 + t52 * t351 + t359 + t61 * t354;
-    let t361 = t7 * t9 * t360 - t7 * t8 * t355;
-    let t362 = t7 * t8 * t356 - t6 * t360;
-    let t363 = p.m6
-        * (t177 * t287 + t168 * t357 + t178 * t289 + t169 * t361 + t181 * t290
-            + t172 * t362);
-    let t364 = p.m4 * (t337 + t338 + t119 * t123 + t122 * t132);
-    let t365 = t146 - t145 - t147;
-    let t366 = t148 - t149 + t150;
-    let t367 = p.m5
-        * (t155 * t294 + t142 * t365 + t159 * t296 + t143 * t366 + t122 * t144
-            + t133 * t297);
-    let t368 = -t67 - t68;
-    let t369 = t59 - t58;
-    let t370 = t350 + t353 + t57 * t368 + t66 * t369;
-    let t371 = -t156 - t157 - t158;
-    let t372 = t6 * t370 - t7 * t9 * t371;
-    let t373 = t358 + t359 + t52 * t368 + t61 * t369;
-    let t374 = t7 * t9 * t373 - t7 * t8 * t370;
-    let t375 = t7 * t8 * t371 - t6 * t373;
-    let t376 = p.m6
-        * (t177 * t303 + t168 * t372 + t178 * t305 + t169 * t374 + t181 * t306
-            + t172 * t375);
-    let t377 = t152 + t153 + t154;
-    let t378 = p.m5
-        * (t155 * t310 + t142 * t159 + t159 * t311 + t143 * t377 + t133 * t312);
-    let t379 = p.i5xx * t6 * t46;
-    let t380 = p.i5xx * t7 * t47;
-    let t381 = p.i5yy * t7 * t47;
-    let t382 = p.i5yy * t6 * t308;
-    let t383 = t60 * (t2 * t5 * t7 * t9 + t3 * t4 * t7 * t9) + t6 * t9 * t30
-        + t69 * (t2 * t4 * t7 * t9 - t3 * t5 * t7 * t9);
-    let t384 = t145 - p.o3y * t7 - t146 + t147 - p.o5y * t7;
-    let t385 = t6 * t383 - t7 * t175 - t6 * t9 * t151 - t7 * t9 * t384;
-    let t386 = t60 * (t2 * t5 * t7 * t8 + t3 * t4 * t7 * t8) + t6 * t8 * t30
-        + t69 * (t2 * t4 * t7 * t8 - t3 * t5 * t7 * t8);
-    let t387 = t6 * t9 * t173 + t7 * t9 * t386 - t6 * t8 * t175 - t7 * t8 * t383;
-    let t388 = t6 * t8 * t151 + t7 * t8 * t384 + t7 * t173 - t6 * t386;
-    let t389 = p.m6
-        * (t177 * t319 + t168 * t385 + t178 * t322 + t169 * t387 + t181 * t323
-            + t172 * t388);
-    let t390 = p.i6xx * t6 * t8 * t93;
-    let t391 = p.i6xx * t7 * t8 * t320;
-    let t392 = p.i6yy * t7 * t47;
-    let t393 = p.i6yy * t6 * t308;
-    let t394 = p.i6zz * t6 * t9 * t102;
-    let t395 = p.i6zz * t7 * t9 * t316;
-    let t396 = t180 - t179;
-    let t397 = t60 * t352 - t174 + t69 * (t62 + t63 + t64 - t65);
-    let t398 = t7 * t9 * t397 + t7 * t9 * t175;
-    let t399 = -t176 - t6 * t397;
-    let t400 = p.m6
-        * (t177 * t328 + t168 * t396 + t178 * t331 + t169 * t398 + t181 * t332
-            + t172 * t399);
-    let t401 = p.i6xx * t7 * t9 * t93;
-    let t402 = p.i6xx * t7 * t8 * t329;
-    let t403 = p.i6zz * t7 * t8 * t102;
-    let t404 = p.i6zz * t7 * t9 * t93;
-    let t405 = p.m3 * p.c3z * t211;
-    let t406 = p.o4z * t5 * t219;
-    let t407 = p.m4 * (p.o4z * t4 * t123 - t406);
-    let t408 = p.m5
-        * (p.o4z * t5 * t7 * t239 - p.o4z * t5 * t6 * t232 + p.o4z * t4 * t242);
-    let t409 = p.m6 * (t182 * t257 + t183 * t264 + t187 * t267);
-    let t410 = p.m4 * (-t406 - p.o4z * t5 * t132);
-    let t411 = p.m5
-        * (p.o4z * t4 * t7 * t143 - p.o4z * t4 * t6 * t142 - p.o4z * t5 * t6 * t294
-            + p.o4z * t5 * t7 * t296 - p.o4z * t5 * t144 + p.o4z * t4 * t297);
-    let t412 = p.o4z * t5 * t9 - p.o4z * t4 * t6 * t8;
-    let t413 = -p.o4z * t4 * t6 * t9 - p.o4z * t5 * t8;
-    let t414 = p.m6
-        * (t182 * t303 + t168 * t412 + t183 * t305 + p.o4z * t4 * t7 * t169 + t187 * t306
-            + t172 * t413);
-    let t415 = p.m5
-        * (p.o4z * t5 * t7 * t142 - p.o4z * t5 * t6 * t310 + p.o4z * t5 * t6 * t143
-            + p.o4z * t5 * t7 * t311 + p.o4z * t4 * t312);
-    let t416 = p.o4z * t5 * t7 * t8 - p.o6z * t7 * t8;
-    let t417 = t154 - p.o6z * t6;
-    let t418 = p.o4z * t5 * t7 * t9 - p.o6z * t7 * t9;
-    let t419 = p.m6
-        * (t182 * t319 + t168 * t416 + t183 * t322 + t169 * t417 + t187 * t323
-            + t172 * t418);
-    let t420 = t185 - t184 - t186;
-    let t421 = p.m6
-        * (t182 * t328 + t168 * t420 + t183 * t331 + t187 * t332 + t172 * t182);
-    let t422 = p.m6
-        * (p.o6z * t6 * t8 * t257 - p.o6z * t7 * t264 + p.o6z * t6 * t9 * t267);
-    let t423 = p.m6
-        * (p.o6z * t6 * t8 * t287 - p.o6z * t7 * t289 + p.o6z * t6 * t9 * t290);
-    let t424 = p.m6
-        * (p.o6z * t6 * t8 * t319 - p.o6z * t7 * t8 * t168 - p.o6z * t6 * t169
-            - p.o6z * t7 * t322 - p.o6z * t7 * t9 * t172 + p.o6z * t6 * t9 * t323);
-    let t425 = p.m6
-        * (p.o6z * t6 * t8 * t328 - p.o6z * t6 * t9 * t168 - p.o6z * t7 * t331
-            + p.o6z * t6 * t8 * t172 + p.o6z * t6 * t9 * t332);
-    let t426 = p.i5zz * t26;
-    let t427 = p.i6xx * t9 * t260;
-    let t428 = p.i6zz * t8 * t249;
-    let t429 = p.i6xx * t8 * t93;
-    let t430 = p.i6xx * t9 * t329;
-    let t431 = p.i6zz * t9 * t102;
-    let t432 = p.i6zz * t8 * t93;
-    let t433 = p.i6yy * t1 * t2 * t5 * t7;
-    let t434 = p.i6yy * t1 * t3 * t4 * t7;
-    let t435 = p.i6yy * t0 * t2 * t4 * t7;
-    let t436 = p.i6yy * t0 * t3 * t5 * t7;
-    let t437 = p.i6yy * t0 * t2 * t5 * t6;
-    let t438 = p.i6yy * t0 * t3 * t4 * t6;
-    let t439 = p.i6yy * t1 * t2 * t4 * t6;
-    let t440 = p.i6yy * t1 * t3 * t5 * t6;
-    let t441 = p.m3 * (2.0 * p.o3z * p.o3z * t2 * t3 - 2.0 * p.o3z * t3 * t108);
-    let t442 = t133 * t345;
-    let t443 = p.m4 * (2.0 * t122 * t275 + 2.0 * t442);
-    let t444 = p.m5 * (2.0 * t442 + 2.0 * t155 * t347 + 2.0 * t159 * t348);
-    let t445 = p.m6 * (2.0 * t177 * t357 + 2.0 * t178 * t361 + 2.0 * t181 * t362);
-    let t446 = t122 * t133;
-    let t447 = p.m4 * (2.0 * t119 * t122 + 2.0 * t446);
-    let t448 = p.m5 * (2.0 * t446 + 2.0 * t155 * t365 + 2.0 * t159 * t366);
-    let t449 = p.m6 * (2.0 * t177 * t372 + 2.0 * t178 * t374 + 2.0 * t181 * t375);
-    let t450 = p.m5 * (2.0 * t155 * t159 + 2.0 * t159 * t377);
-    let t451 = p.i5xx * t6 * t7;
-    let t452 = p.i5yy * t6 * t7;
-    let t453 = p.m6 * (2.0 * t177 * t385 + 2.0 * t178 * t387 + 2.0 * t181 * t388);
-    let t454 = p.i6xx * t6 * t7 * t8 * t8;
-    let t455 = p.i6yy * t6 * t7;
-    let t456 = p.i6zz * t6 * t7 * t9 * t9;
-    let t457 = p.m6 * (2.0 * t177 * t396 + 2.0 * t178 * t398 + 2.0 * t181 * t399);
-    let t458 = p.i6xx * t7 * t7 * t8 * t9;
-    let t459 = p.i6zz * t7 * t7 * t8 * t9;
-    let t460 = p.o4z * t4 * t345;
-    let t461 = p.o4z * t5 * t133;
-    let t462 = p.m4 * (-p.o4z * t5 * t119 - t461);
-    let t463 = p.m5
-        * (p.o4z * t4 * t122 - t461 - p.o4z * t4 * t6 * t155 - p.o4z * t5 * t6 * t365
-            + p.o4z * t4 * t7 * t159 + p.o4z * t5 * t7 * t366);
-    let t464 = p.m6
-        * (t182 * t372 + t177 * t412 + t183 * t374 + p.o4z * t4 * t7 * t178 + t187 * t375
-            + t181 * t413);
-    let t465 = p.m5 * (p.o4z * t5 * t7 * t155 + p.o4z * t5 * t7 * t377);
-    let t466 = p.m6
-        * (t182 * t385 + t177 * t416 + t183 * t387 + t178 * t417 + t187 * t388
-            + t181 * t418);
-    let t467 = p.m6
-        * (t182 * t396 + t177 * t420 + t183 * t398 + t187 * t399 + t181 * t182);
-    let t468 = p.m6
-        * (p.o6z * t6 * t8 * t357 - p.o6z * t7 * t361 + p.o6z * t6 * t9 * t362);
-    let t469 = p.m6
-        * (p.o6z * t6 * t8 * t385 - p.o6z * t7 * t8 * t177 - p.o6z * t6 * t178
-            - p.o6z * t7 * t387 - p.o6z * t7 * t9 * t181 + p.o6z * t6 * t9 * t388);
-    let t470 = p.m6
-        * (p.o6z * t6 * t8 * t396 - p.o6z * t6 * t9 * t177 - p.o6z * t7 * t398
-            + p.o6z * t6 * t8 * t181 + p.o6z * t6 * t9 * t399);
-    let t471 = p.i6xx * t7 * t9 * t9;
-    let t472 = p.i6xx * t7 * t8 * t8;
-    let t473 = p.i6zz * t7 * t9 * t9;
-    let t474 = p.i6zz * t7 * t8 * t8;
-    let t475 = p.i6yy * t7;
-    let t476 = p.i6xx * t6 * t7;
-    let t477 = p.i6xx * t6 * t7 * t9 * t9;
-    let t478 = p.i6xx * t8 * t9;
-    let t479 = p.i6zz * t8 * t9;
-    let t480 = t210 - t208 - t209 + 0.5 * t216 + t217 + t218 + 0.5 * t222 + t223 + t224
-        + 0.5 * t243 + t244 + t245 + t246 + 0.5 * t268 + t269 + t270 + t271;
-    let t481 = t217 + t218 + t223 + t224 + t244 + t245 + t246 + t269 + t270 + t271
-        + 0.5 * t272 + 0.5 * t274 + 0.5 * t282 + 0.5 * t291;
-    let t482 = t223 + t224 + t244 + t245 + t246 + t269 + t270 + t271 + 0.5 * t292
-        + 0.5 * t298 + 0.5 * t307;
-    let t483 = 0.5 * t313 + t314 + t315 + 0.5 * t324 + t325 + t326 + t327;
-    let t484 = 0.5 * t333 + t334 + t335;
-    let t485 = t339 + t340 + t341 + t342 + t343 + 0.5 * t344 + 0.5 * t346 + 0.5 * t349
-        + 0.5 * t363 + 0.5 * t405 + 0.5 * t407 + 0.5 * t408 + 0.5 * t409;
-    let t486 = t339 + t340 + t341 + t342 + t343 + 0.5 * t364 + 0.5 * t367 + 0.5 * t376
-        + 0.5 * t422;
-    let t487 = 0.5 * t378 + 0.5 * t379 + 0.5 * t380 - 0.5 * t381 + 0.5 * t382
-        + 0.5 * t389 + 0.5 * t390 + 0.5 * t391 - 0.5 * t392 + 0.5 * t393 + 0.5 * t394
-        + 0.5 * t395 + 0.5 * t426 - 0.5 * t427 + 0.5 * t428;
-    let t488 = 0.5 * t400 - 0.5 * t401 + 0.5 * t402 + 0.5 * t403 + 0.5 * t404
-        + 0.5 * t433 + 0.5 * t434 - 0.5 * t435 + 0.5 * t436;
-    let t489 = t339 + t340 + t341 + t342 + t343 + 0.5 * t410 + 0.5 * t411 + 0.5 * t414
-        + 0.5 * t423;
-    let t490 = 0.5 * t379 + 0.5 * t380 - 0.5 * t381 + 0.5 * t382 + 0.5 * t390
-        + 0.5 * t391 - 0.5 * t392 + 0.5 * t393 + 0.5 * t394 + 0.5 * t395 + 0.5 * t415
-        + 0.5 * t419 + 0.5 * t426 - 0.5 * t427 + 0.5 * t428;
-    let t491 = 0.5 * t402 - 0.5 * t401 + 0.5 * t403 + 0.5 * t404 + 0.5 * t421
-        + 0.5 * t433 + 0.5 * t434 - 0.5 * t435 + 0.5 * t436;
-    let t492 = 0.5 * t379 + 0.5 * t380 - 0.5 * t381 + 0.5 * t382 + 0.5 * t390
-        + 0.5 * t391 - 0.5 * t392 + 0.5 * t393 + 0.5 * t394 + 0.5 * t395 + 0.5 * t424
-        + 0.5 * t426 - 0.5 * t427 + 0.5 * t428;
-    let t493 = 0.5 * t402 - 0.5 * t401 + 0.5 * t403 + 0.5 * t404 + 0.5 * t425
-        + 0.5 * t433 + 0.5 * t434 - 0.5 * t435 + 0.5 * t436;
-    let t494 = 0.5 * t432 - 0.5 * t429 - 0.5 * t430 - 0.5 * t431 - 0.5 * t437
-        - 0.5 * t438 - 0.5 * t439 + 0.5 * t440;
-    let t495 = 0.5 * t344 + 0.5 * t346 + 0.5 * t349 + 0.5 * t363 - 0.5 * t405
-        - 0.5 * t407 - 0.5 * t408 - 0.5 * t409;
-    let t496 = 0.5 * t364 + 0.5 * t367 + 0.5 * t376 - 0.5 * t422;
-    let t497 = 0.5 * t378 + 0.5 * t379 + 0.5 * t380 - 0.5 * t381 + 0.5 * t382
-        + 0.5 * t389 + 0.5 * t390 + 0.5 * t391 - 0.5 * t392 + 0.5 * t393 + 0.5 * t394
-        + 0.5 * t395 - 0.5 * t426 + 0.5 * t427 - 0.5 * t428;
-    let t498 = 0.5 * t400 - 0.5 * t401 + 0.5 * t402 + 0.5 * t403 + 0.5 * t404
-        - 0.5 * t433 - 0.5 * t434 + 0.5 * t435 - 0.5 * t436;
-    let t499 = 0.5 * t441 + 0.5 * t443 + 0.5 * t444 + 0.5 * t445;
-    let t500 = 0.5 * t447 + 0.5 * t448 + 0.5 * t449;
-    let t501 = 0.5 * t450 + t451 - t452 + 0.5 * t453 + t454 - t455 + t456;
-    let t502 = 0.5 * t457 - t458 + t459;
-    let t503 = 0.5 * t462 + 0.5 * t463 + 0.5 * t464 + 0.5 * t468;
-    let t504 = t451 - t452 + t454 - t455 + t456 + 0.5 * t465 + 0.5 * t466;
-    let t505 = dq5 * t504;
-    let t506 = t459 - t458 + 0.5 * t467;
-    let t507 = dq6 * t506;
-    let t508 = t451 - t452 + t454 - t455 + t456 + 0.5 * t469;
-    let t509 = dq5 * t508;
-    let t510 = t459 - t458 + 0.5 * t470;
-    let t511 = dq6 * t510;
-    let t512 = dq5 * (p.i6zz * t6 * t8 * t9 - p.i6xx * t6 * t8 * t9);
-    let t513 = 0.5 * t471 - 0.5 * t472 - 0.5 * t473 + 0.5 * t474 - 0.5 * t475;
-    let t514 = dq6 * t513;
-    let t515 = dq5 * t513;
-    let t516 = 0.5 * t405 - 0.5 * t344 - 0.5 * t346 - 0.5 * t349 - 0.5 * t363
-        + 0.5 * t407 + 0.5 * t408 + 0.5 * t409;
-    let t517 = 0.5 * t410 + 0.5 * t411 + 0.5 * t414 - 0.5 * t423;
-    let t518 = 0.5 * t379 + 0.5 * t380 - 0.5 * t381 + 0.5 * t382 + 0.5 * t390
-        + 0.5 * t391 - 0.5 * t392 + 0.5 * t393 + 0.5 * t394 + 0.5 * t395 + 0.5 * t415
-        + 0.5 * t419 - 0.5 * t426 + 0.5 * t427 - 0.5 * t428;
-    let t519 = 0.5 * t402 - 0.5 * t401 + 0.5 * t403 + 0.5 * t404 + 0.5 * t421
-        - 0.5 * t433 - 0.5 * t434 + 0.5 * t435 - 0.5 * t436;
-    let t520 = 0.5 * t462 + 0.5 * t463 + 0.5 * t464 - 0.5 * t468;
-    let t521 = dq4 * p.o4z * p.o6z * p.m6 * t4;
-    let t522 = t451 - t452 - t455 + t456 + t476 - t477;
-    let t523 = dq5 * t522;
-    let t524 = t459 - t458;
-    let t525 = dq6 * t524;
-    let t526 = dq3 * p.o4z * p.o6z * p.m6 * t4;
-    let t527 = dq3 * t522;
-    let t528 = dq4 * t522;
-    let t529 = dq3 * t524;
-    let t530 = dq4 * t524;
-    let t531 = 0.5 * t422 - 0.5 * t364 - 0.5 * t367 - 0.5 * t376;
-    let t532 = 0.5 * t423 - 0.5 * t410 - 0.5 * t411 - 0.5 * t414;
-    let t533 = 0.5 * t379 + 0.5 * t380 - 0.5 * t381 + 0.5 * t382 + 0.5 * t390
-        + 0.5 * t391 - 0.5 * t392 + 0.5 * t393 + 0.5 * t394 + 0.5 * t395 + 0.5 * t424
-        - 0.5 * t426 + 0.5 * t427 - 0.5 * t428;
-    let t534 = 0.5 * t402 - 0.5 * t401 + 0.5 * t403 + 0.5 * t404 + 0.5 * t425
-        - 0.5 * t433 - 0.5 * t434 + 0.5 * t435 - 0.5 * t436;
-    let t535 = 0.5 * t468 - 0.5 * t462 - 0.5 * t463 - 0.5 * t464;
-    let t536 = 0.5 * t381 - 0.5 * t378 - 0.5 * t379 - 0.5 * t380 - 0.5 * t382
-        - 0.5 * t389 - 0.5 * t390 - 0.5 * t391 + 0.5 * t392 - 0.5 * t393 - 0.5 * t394
-        - 0.5 * t395 + 0.5 * t426 - 0.5 * t427 + 0.5 * t428;
-    let t537 = 0.5 * t381 - 0.5 * t379 - 0.5 * t380 - 0.5 * t382 - 0.5 * t390
-        - 0.5 * t391 + 0.5 * t392 - 0.5 * t393 - 0.5 * t394 - 0.5 * t395 - 0.5 * t415
-        - 0.5 * t419 + 0.5 * t426 - 0.5 * t427 + 0.5 * t428;
-    let t538 = 0.5 * t381 - 0.5 * t379 - 0.5 * t380 - 0.5 * t382 - 0.5 * t390
-        - 0.5 * t391 + 0.5 * t392 - 0.5 * t393 - 0.5 * t394 - 0.5 * t395 - 0.5 * t424
-        + 0.5 * t426 - 0.5 * t427 + 0.5 * t428;
-    let t539 = 0.5 * t432 - 0.5 * t429 - 0.5 * t430 - 0.5 * t431 + 0.5 * t437
-        + 0.5 * t438 + 0.5 * t439 - 0.5 * t440;
-    let t540 = t452 - t451 - t454 + t455 - t456 - 0.5 * t465 - 0.5 * t466;
-    let t541 = t452 - t451 - t454 + t455 - t456 - 0.5 * t469;
-    let t542 = 0.5 * t471 - 0.5 * t472 - 0.5 * t473 + 0.5 * t474 + 0.5 * t475;
-    let t543 = dq6 * t542;
-    let t544 = t452 - t451 + t455 - t456 - t476 + t477;
-    let t545 = dq3 * t544;
-    let t546 = dq4 * t544;
-    let t547 = t478 - t479;
-    let t548 = 0.5 * t401 - 0.5 * t400 - 0.5 * t402 - 0.5 * t403 - 0.5 * t404
-        + 0.5 * t433 + 0.5 * t434 - 0.5 * t435 + 0.5 * t436;
-    let t549 = 0.5 * t401 - 0.5 * t402 - 0.5 * t403 - 0.5 * t404 - 0.5 * t421
-        + 0.5 * t433 + 0.5 * t434 - 0.5 * t435 + 0.5 * t436;
-    let t550 = 0.5 * t401 - 0.5 * t402 - 0.5 * t403 - 0.5 * t404 - 0.5 * t425
-        + 0.5 * t433 + 0.5 * t434 - 0.5 * t435 + 0.5 * t436;
-    let t551 = 0.5 * t429 + 0.5 * t430 + 0.5 * t431 - 0.5 * t432 - 0.5 * t437
-        - 0.5 * t438 - 0.5 * t439 + 0.5 * t440;
-    let t552 = t458 - t459 - 0.5 * t467;
-    let t553 = t458 - t459 - 0.5 * t470;
-    let t554 = 0.5 * t472 - 0.5 * t471 + 0.5 * t473 - 0.5 * t474 - 0.5 * t475;
-    let t555 = dq5 * t554;
-    let t556 = t458 - t459;
-    let t557 = dq3 * t556;
-    let t558 = dq4 * t556;
-    let t559 = p.g * p.o6z * p.m6 * t0 * t2 * t5;
-    let t560 = p.g * p.o6z * p.m6 * t0 * t3 * t4;
-    let t561 = p.g * p.o6z * p.m6 * t1 * t2 * t4;
-    let t562 = p.g * p.o6z * p.m6 * t1 * t3 * t5;
-    let t563 = p.i1zz
-        + p.m2
-            * (p.o2y * p.o2y * t1 * t1 + p.c2z * p.c2z * t0 * t0
-                + p.o2y * p.o2y * t0 * t0) + p.i2xx * t0 * t0 + p.i2zz * t1 * t1
-        + p.m3 * (t109 * t109 + t110 * t110 + t115 * t115) + p.i3xx * t14 * t14
-        + p.i3zz * t12 * t12 + p.m4 * (t123 * t123 + t25 * t25 + t132 * t132)
-        + p.i4xx * t26 * t26 + p.i4zz * t22 * t22
-        + p.m5 * (t142 * t142 + t143 * t143 + t144 * t144) + p.i5xx * t46 * t46
-        + p.i5yy * t47 * t47 + p.i5zz * t22 * t22
-        + p.m6 * (t168 * t168 + t169 * t169 + t172 * t172) + p.i6xx * t93 * t93
-        + p.i6yy * t47 * t47 + p.i6zz * t102 * t102;
-    let t564 = 1.0 / t563;
-    let t565 = p.i2yy + p.i3yy + p.i4yy + p.m2 * p.c2z * p.c2z
-        + p.m3 * (t108 * t108 + p.o3z * p.o3z * t3 * t3) + p.m4 * (t122 * t122 + t134)
-        + p.m5 * (t134 + t155 * t155 + t159 * t159) + t162 + t163
-        + p.m6 * (t177 * t177 + t178 * t178 + t181 * t181) + t192 + t193 + t194
-        - t197 * t197 * t563 * t564 * t564;
-    let t566 = 1.0 / t565;
-    let t567 = p.i3yy + p.i4yy + p.m3 * p.c3z * t108 + p.m4 * (t135 - p.o4z * t5 * t122)
-        + t162 + t163 + p.m5 * (t135 - p.o4z * t5 * t6 * t155 + p.o4z * t5 * t7 * t159)
-        + t192 + t193 + t194 + p.m6 * (t177 * t182 + t178 * t183 + t181 * t187)
-        - t197 * t198 * t563 * t564 * t564;
-    let t568 = p.i4yy + t162 + t163 + t192 + t193 + t194
-        + p.m6 * (p.o6z * t6 * t8 * t177 - p.o6z * t7 * t178 + p.o6z * t6 * t9 * t181)
-        - t197 * t199 * t563 * t564 * t564;
-    let t569 = t196 - t195 - t197 * t200 * t563 * t564 * t564;
-    let t570 = t188 - t197 * t201 * t563 * t564 * t564;
-    let t571 = p.i3yy + p.i4yy + p.i5yy + p.i6yy + p.m3 * p.c3z * p.c3z + t162 + t194
-        - 2.0 * t202 + p.o4z * p.o4z * p.m4 + p.o4z * p.o4z * p.m5 + p.o4z * p.o4z * p.m6
-        - t203 + t204 + t205 - t206 - t207 - t198 * t198 * t563 * t564 * t564
-        - t565 * t566 * t566 * t567 * t567;
-    let t572 = 1.0 / t571;
-    let t573 = p.i4yy + p.i5yy + p.i6yy + t162 + t194 - t202 - t203 + t204 + t205 - t206
-        - t207 - t198 * t199 * t563 * t564 * t564 - t565 * t566 * t566 * t567 * t568;
-    let t574 = t196 - t195 - t198 * t200 * t563 * t564 * t564
-        - t565 * t566 * t566 * t567 * t569;
-    let t575 = t188 - t198 * t201 * t563 * t564 * t564
-        - t565 * t566 * t566 * t567 * t570;
-    let t576 = p.i4yy + p.i5yy + p.i6yy + t162 + t194 - t203 + t204 + t205 - t206 - t207
-        - t199 * t199 * t563 * t564 * t564 - t565 * t566 * t566 * t568 * t568
-        - t571 * t572 * t572 * t573 * t573;
-    let t577 = 1.0 / t576;
-    let t578 = t196 - t195 - t199 * t200 * t563 * t564 * t564
-        - t565 * t566 * t566 * t568 * t569 - t571 * t572 * t572 * t573 * t574;
-    let t579 = t188 - t199 * t201 * t563 * t564 * t564 - t565 * t566 * t566 * t568 * t570
-        - t571 * t572 * t572 * t573 * t575;
-    let t580 = p.i5zz + p.i6zz + p.i6xx * t9 * t9 - p.i6zz * t9 * t9
-        - t200 * t200 * t563 * t564 * t564 - t565 * t566 * t566 * t569 * t569
-        - t571 * t572 * t572 * t574 * t574 - t576 * t577 * t577 * t578 * t578;
-    let t581 = 1.0 / t580;
-    let t582 = -t200 * t201 * t563 * t564 * t564 - t565 * t566 * t566 * t569 * t570
-        - t571 * t572 * t572 * t574 * t575 - t576 * t577 * t577 * t578 * t579;
-    let t583 = 1.0
-        / (p.i6yy - t201 * t201 * t563 * t564 * t564 - t565 * t566 * t566 * t570 * t570
-            - t571 * t572 * t572 * t575 * t575 - t576 * t577 * t577 * t579 * t579
-            - t580 * t581 * t581 * t582 * t582);
-    let t584 = -t197 * t564;
-    let t585 = -t198 * t564 - t566 * t567 * t584;
-    let t586 = -t566 * t567;
-    let t587 = -t199 * t564 - t566 * t568 * t584 - t572 * t573 * t585;
-    let t588 = -t566 * t568 - t572 * t573 * t586;
-    let t589 = -t572 * t573;
-    let t590 = -t200 * t564 - t566 * t569 * t584 - t572 * t574 * t585
-        - t577 * t578 * t587;
-    let t591 = -t566 * t569 - t572 * t574 * t586 - t577 * t578 * t588;
-    let t592 = -t572 * t574 - t577 * t578 * t589;
-    let t593 = -t577 * t578;
-    let t594 = -t201 * t564 - t566 * t570 * t584 - t572 * t575 * t585
-        - t577 * t579 * t587 - t581 * t582 * t590;
-    let t595 = -t566 * t570 - t572 * t575 * t586 - t577 * t579 * t588
-        - t581 * t582 * t591;
-    let t596 = -t572 * t575 - t577 * t579 * t589 - t581 * t582 * t592;
-    let t597 = -t577 * t579 - t581 * t582 * t593;
-    let t598 = -t581 * t582;
-    let t599 = t566 * t584 + t572 * t585 * t586 + t577 * t587 * t588 + t581 * t590 * t591
-        + t583 * t594 * t595;
-    let t600 = t572 * t585 + t577 * t587 * t589 + t581 * t590 * t592
-        + t583 * t594 * t596;
-    let t601 = t577 * t587 + t581 * t590 * t593 + t583 * t594 * t597;
-    let t602 = t581 * t590 + t583 * t594 * t598;
-    let t603 = t583 * t594;
-    let t604 = t572 * t586 + t577 * t588 * t589 + t581 * t591 * t592
-        + t583 * t595 * t596;
-    let t605 = t577 * t588 + t581 * t591 * t593 + t583 * t595 * t597;
-    let t606 = t581 * t591 + t583 * t595 * t598;
-    let t607 = t583 * t595;
-    let t608 = t577 * t589 + t581 * t592 * t593 + t583 * t596 * t597;
-    let t609 = t581 * t592 + t583 * t596 * t598;
-    let t610 = t583 * t596;
-    let t611 = t581 * t593 + t583 * t597 * t598;
-    let t612 = t583 * t597;
-    let t613 = t583 * t598;
-    let t614 = u[0]
-        - dq1 * (dq2 * t480 + dq3 * t481 + dq4 * t482 + dq5 * t483 + dq6 * t484)
+    let t13 = t2 * t4;
+    let t14 = t3 * t5;
+    let t15 = t13 - t14;
+    let t16 = t14 - t13;
+    let t17 = t1 * t12;
+    let t18 = t0 * t16;
+    let t19 = t1 * t15;
+    let t20 = t0 * t12;
+    let t21 = t1 * t16;
+    let t22 = p.o2y + p.o3y + p.o5y;
+    let t23 = t5 * t6 * t8;
+    let t24 = t4 * t9;
+    let t25 = -t23 - t24;
+    let t26 = t5 * t6 * t9;
+    let t27 = t4 * t8;
+    let t28 = t27 - t26;
+    let t29 = t4 * t6 * t8;
+    let t30 = t5 * t9;
+    let t31 = t30 - t29;
+    let t32 = t4 * t6 * t9;
+    let t33 = t5 * t8;
+    let t34 = -t32 - t33;
+    let t35 = t2 * t25;
+    let t36 = t3 * t31;
+    let t37 = t35 + t36;
+    let t38 = t3 * t25;
+    let t39 = t2 * t31;
+    let t40 = p.m2 * p.c2z * p.c2z;
+    let t41 = p.o3z * t2;
+    let t42 = p.m3 * p.c3z * p.c3z;
+    let t43 = p.o4z * t5;
+    let t44 = p.i6yy * t6;
+    let t45 = p.i6xx * t9 * t9;
+    let t46 = p.o6z * p.o6z * p.m6;
+    let t47 = t9 * t9;
+    let t48 = p.i6zz * t9 * t9;
+    let t49 = 1.0 - t47;
+    let t50 = p.i5xx - p.i5yy - p.i6yy + t48 + p.i6xx * t49;
+    let t51 = t7 * t7 * t50;
+    let t52 = 2.0 * t47 - 1.0;
+    let t53 = p.i6xx * t52;
+    let t54 = 1.0 - 2.0 * t47;
+    let t55 = p.i6zz * t54;
+    let t56 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t46 + t51 + t53 + t55;
+    let t57 = t5 * t56;
+    let t58 = p.i6zz - p.i6xx;
+    let t59 = t4 * t6 * t8 * t9 * t58;
+    let t60 = p.o4z * p.o6z * p.m6;
+    let t61 = t57 + 2.0 * t59 + t60;
+    let t62 = t4 * t56;
+    let t63 = p.i6xx - p.i6zz;
+    let t64 = t5 * t6 * t8 * t9 * t63;
+    let t65 = t62 + 2.0 * t64;
+    let t66 = t3 * t65;
+    let t67 = 2.0 * t2 * t61 + 2.0 * t66 + p.o3z * p.o6z * p.m6;
+    let t68 = p.i5yy - p.i5xx + p.i6yy - t48 + p.i6xx * (t47 - 1.0);
+    let t69 = t7 * t7 * t68;
+    let t70 = p.i6xx * t54;
+    let t71 = p.i6zz * t52;
+    let t72 = p.i4xx - p.i4zz + p.i5xx - p.i5zz + t46 + t69 + t70 + t71;
+    let t73 = t5 * t72;
+    let t74 = t4 * t6 * t8 * t9 * t63;
+    let t75 = t73 - t60 + 2.0 * t74;
+    let t76 = t2 * t65;
+    let t77 = t3 * t75 + t76;
+    let t78 = t0 * t67 + 2.0 * t1 * t77;
+    let t79 = -p.m4 - p.m5 - p.m6;
+    let t80 = p.o4z * t79;
+    let t81 = p.o4z * p.o4z * t79;
+    let t82 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t42 + t46 + t69 + t70
+        + t71 + t81;
+    let t83 = p.m3 * p.c3z;
+    let t84 = t80 - t83;
+    let t85 = p.o4z * p.o6z * p.m6 * t4;
+    let t86 = t6 * t8 * t9 * t58 + t85;
+    let t87 = t3 * t86;
+    let t88 = t2 * t82 + p.o3z * t84 + 2.0 * t87;
+    let t89 = p.m4 + p.m5 + p.m6;
+    let t90 = p.o4z * t89;
+    let t91 = p.o4z * p.o4z * t89;
+    let t92 = p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t42 - t46 + t51 + t53
+        + t55 + t91;
+    let t93 = t2 * t86;
+    let t94 = p.o3z * p.o6z * p.m6 * t4;
+    let t95 = t3 * t92 + 2.0 * t93 + t94;
+    let t96 = t5 * t78 + t0 * t88 + t1 * t95;
+    let t97 = t57 + 2.0 * t59 + p.o6z * p.m6 * (p.o4z + t41);
+    let t98 = p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6);
+    let t99 = p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t40
+        - t42 + t46 + t69 + t70 + t71 + t81 + 2.0 * t5 * t97
+        + p.o3z * (t98 + 2.0 * t2 * t84);
+    let t100 = p.o6z * p.m6 * (-p.o4z - t41);
+    let t101 = t73 + t100;
+    let t102 = t5 * t5;
+    let t103 = p.i6xx * (1.0 - 2.0 * t102) + p.i6zz * (2.0 * t102 - 1.0);
+    let t104 = t4 * t101 + t6 * t8 * t9 * t103;
+    let t105 = 2.0 * t3 * t96 + t1 * t99 + 2.0 * t0 * t104;
+    let t106 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t42 + t46 + t69
+        + t70 + t71 + t81 + 2.0 * t5 * t61;
+    let t107 = t4 * t72;
+    let t108 = t5 * t6 * t8 * t9 * t58;
+    let t109 = t107 + 2.0 * t108;
+    let t110 = t6 * t8 * t9 * t63 - t85 + t5 * t109;
+    let t111 = t3 * t106 - 2.0 * t94 + 2.0 * t2 * t110;
+    let t112 = t73 + 2.0 * t74 + 2.0 * t100;
+    let t113 = p.m3 + p.m4 + p.m5 + p.m6;
+    let t114 = p.o3y * t113;
+    let t115 = p.m5 + p.m6;
+    let t116 = p.o5y * t115;
+    let t117 = p.o3z * t113;
+    let t118 = t83 + t90;
+    let t119 = p.i6zz * t49;
+    let t120 = t4 * t6 * t50;
+    let t121 = t5 * t8 * t9 * t58;
+    let t122 = t120 + t121;
+    let t123 = -p.o2y - p.o3y - p.o5y;
+    let t124 = p.o6z * p.m6 * t5 * t123;
+    let t125 = p.o4z * (t116 + p.o2y * t89 + p.o3y * t89) + t7 * t122 + t124
+        + p.m3 * p.c3z * (p.o2y + p.o3y);
+    let t126 = t2 * t125;
+    let t127 = t4 * t8 * t9 * t58;
+    let t128 = t5 * t6 * t68 + t127;
+    let t129 = p.o6z * p.m6 * t4 * t123;
+    let t130 = t7 * t128 + t129;
+    let t131 = t3 * t130;
+    let t132 = t126 + t131 + p.o3z * (t114 + t116 + p.o2y * t113) + p.o2y * p.m2 * p.c2z;
+    let t133 = t3 * t125;
+    let t134 = t5 * t6 * t50;
+    let t135 = t134 + t4 * t8 * t9 * t63;
+    let t136 = t7 * t135 + p.o6z * p.m6 * t4 * t22;
+    let t137 = t133 + t2 * t136;
+    let t138 = t0 * t137;
+    let t139 = t126 + t131;
+    let t140 = t2 * t5 * t50;
+    let t141 = t3 * t4 * t50;
+    let t142 = t140 + t141;
+    let t143 = t2 * t4 * t50;
+    let t144 = t143 + t3 * t5 * t68;
+    let t145 = t0 * t142 + t1 * t144;
+    let t146 = t10 + t11;
+    let t147 = t18 + t1 * t146;
+    let t148 = p.i6zz * t147;
+    let t149 = p.i6xx * (t17 + t0 * t15) + t148;
+    let t150 = t6 * t145 + t8 * t9 * t149;
+    let t151 = t3 * t5 * t123;
+    let t152 = t2 * t4 * t22 + t151;
+    let t153 = t2 * t5 * t123;
+    let t154 = t3 * t4 * t123;
+    let t155 = t153 + t154;
+    let t156 = t23 + t24;
+    let t157 = t3 * t156;
+    let t158 = t39 + t157;
+    let t159 = t2 * t156;
+    let t160 = t29 - t30;
+    let t161 = t3 * t160;
+    let t162 = t159 + t161;
+    let t163 = t2 * t160;
+    let t164 = t38 + t163;
+    let t165 = p.i6xx * (t0 * t37 + t1 * t158) + p.i6zz * (t0 * t162 + t1 * t164);
+    let t166 = t20 + t21;
+    let t167 = p.o6z * p.m6 * t5;
+    let t168 = t83 + t90 - t167;
+    let t169 = p.o6z * p.m6 * t3 * t4;
+    let t170 = p.o4z * (t90 - 2.0 * t167);
+    let t171 = t7 * t8 * t9 * t58;
+    let t172 = t0 * t105;
+    let t173 = t1
+        * (2.0 * t3 * (t5 * (2.0 * t0 * t77 - t1 * t67) - t1 * t88 + t0 * t95) + t0 * t99
+            - 2.0 * t1 * t104);
+    let t174 = p.o3z * p.o6z * p.m6 * t3 * t5;
+    let t175 = t1
+        * (2.0 * t2 * t96
+            + 2.0 * t3
+                * (t5 * (t0 * (2.0 * t76 - 2.0 * t3 * t61) + 2.0 * t1 * (t2 * t75 - t66))
+                    + t0 * (2.0 * t93 - t3 * t82) + t1 * (t2 * t92 - 2.0 * t87))
+            + t1 * (-2.0 * t174 - 2.0 * p.o3z * t3 * t84)
+            + 2.0 * p.o3z * p.o6z * p.m6 * t0 * t3 * t4);
+    let t176 = t2 * t111;
+    let t177 = t3 * (t2 * t106 - 2.0 * t3 * t110);
+    let t178 = p.o3z * t3 * t118;
+    let t179 = t62 - 2.0 * t108;
+    let t180 = 2.0 * t74 - t57;
+    let t181 = t107 - 2.0 * t64;
+    let t182 = p.o3z * p.o6z * p.m6 * t5;
+    let t183 = t5 * t179;
+    let t184 = t1
+        * (2.0 * t3
+            * (t4 * t78
+                + t5
+                    * (t0 * (2.0 * t2 * t179 + 2.0 * t3 * t180)
+                        + 2.0 * t1 * (t3 * t181 + t2 * t180))
+                - 2.0 * p.o4z * p.o6z * p.m6 * t0 * t3 * t5
+                + t1 * (-2.0 * p.o4z * p.o6z * p.m6 * t2 * t5 - t182))
+            + t1 * (2.0 * t4 * t97 + 2.0 * t183)
+            + 2.0 * t0
+                * (t4 * t4 * t72 - t5 * t101
+                    + t6 * t8 * t9 * (4.0 * p.i6zz * t4 * t5 - 4.0 * p.i6xx * t4 * t5)));
+    let t185 = t3
+        * (2.0 * t182 + t3 * (2.0 * t183 + 2.0 * t4 * t61)
+            + 2.0 * t2
+                * (p.o4z * p.o6z * p.m6 * t5 + t4 * t109 + t5 * (2.0 * t59 - t73)));
+    let t186 = t4 * t112;
+    let t187 = t5 * t181;
+    let t188 = 2.0 * t5 * t6 * t7 * t50 - 2.0 * t4 * t7 * t8 * t9 * t58;
+    let t189 = 2.0 * t4 * t6 * t7 * t50 - 2.0 * t5 * t7 * t8 * t9 * t63;
+    let t190 = 2.0 * t5 * t6 * t7 * t68 - 2.0 * t4 * t7 * t8 * t9 * t63;
+    let t191 = 2.0 * t6 * t7 * t68 + 2.0 * t5 * t188;
+    let t192 = t1
+        * (2.0 * t3
+            * (t5
+                * (t0 * (2.0 * t2 * t188 + 2.0 * t3 * t189)
+                    + 2.0 * t1 * (t3 * t190 + t2 * t189))
+                + t0 * (2.0 * t2 * t6 * t7 * t68 - 2.0 * t3 * t7 * t8 * t9 * t58)
+                + t1 * (2.0 * t3 * t6 * t7 * t50 - 2.0 * t2 * t7 * t8 * t9 * t58))
+            + t1 * t191
+            + 2.0 * t0 * (2.0 * t4 * t5 * t6 * t7 * t68 - t7 * t8 * t9 * t103));
+    let t193 = t3
+        * (t3 * t191
+            + 2.0 * t2
+                * (t5 * (2.0 * t4 * t6 * t7 * t68 - 2.0 * t5 * t7 * t8 * t9 * t58)
+                    - t7 * t8 * t9 * t63));
+    let t194 = t5 * t190;
+    let t195 = p.i6xx * t8 * t9;
+    let t196 = p.i6zz * t8 * t9;
+    let t197 = 2.0 * t196 - 2.0 * t195;
+    let t198 = 4.0 * t195 - 4.0 * t196 + t7 * t7 * t197;
+    let t199 = t5 * t198 - 2.0 * t4 * t6 * t9 * t9 * t58 + 2.0 * t4 * t6 * t8 * t8 * t58;
+    let t200 = t4 * t198 - 2.0 * t5 * t6 * t9 * t9 * t63 + 2.0 * t5 * t6 * t8 * t8 * t63;
+    let t201 = 2.0 * t195 - 2.0 * t196;
+    let t202 = t7 * t7 * t201;
+    let t203 = 4.0 * t196 - 4.0 * t195 + t202;
+    let t204 = t5 * t203 - 2.0 * t4 * t6 * t9 * t9 * t63 + 2.0 * t4 * t6 * t8 * t8 * t63;
+    let t205 = t6 * t8 * t8 * t58 - t6 * t9 * t9 * t58;
+    let t206 = 4.0 * t196 - 4.0 * t195 + t202 + 2.0 * t5 * t199;
+    let t207 = t1
+        * (2.0 * t3
+            * (t5
+                * (t0 * (2.0 * t2 * t199 + 2.0 * t3 * t200)
+                    + 2.0 * t1 * (t3 * t204 + t2 * t200))
+                + t0 * (t2 * t203 + 2.0 * t3 * t205)
+                + t1 * (t3 * t198 + 2.0 * t2 * t205)) + t1 * t206
+            + 2.0 * t0 * (t4 * t5 * t203 - t6 * t9 * t9 * t103 + t6 * t8 * t8 * t103));
+    let t208 = t3
+        * (t3 * t206
+            + 2.0 * t2
+                * (t6 * t8 * t8 * t63 - t6 * t9 * t9 * t63
+                    + t5
+                        * (t4 * t203 - 2.0 * t5 * t6 * t9 * t9 * t58
+                            + 2.0 * t5 * t6 * t8 * t8 * t58)));
+    let t209 = t5 * t204;
+    let t210 = t1 * t137;
+    let t211 = t1 * (t2 * t130 - t133);
+    let t212 = t0 * (t126 - t3 * t136);
+    let t213 = t129 + t7 * (t127 - t134);
+    let t214 = t1 * (t2 * t213 + t3 * (t7 * (t4 * t6 * t68 - t121) - t124));
+    let t215 = t0
+        * (t3 * t213
+            + t2 * (t7 * (t120 - t5 * t8 * t9 * t63) - p.o6z * p.m6 * t5 * t22));
+    let t216 = t6 * t122 - t4 * t7 * t7 * t50;
+    let t217 = t1 * (t2 * t216 + t3 * (t6 * t128 - t5 * t7 * t7 * t68));
+    let t218 = t0 * (t3 * t216 + t2 * (t6 * t135 - t5 * t7 * t7 * t50));
+    let t219 = t4 * t6 * t197 - t5 * t9 * t9 * t58 + t5 * t8 * t8 * t58;
+    let t220 = t1
+        * (t2 * t7 * t219
+            + t3 * t7 * (t5 * t6 * t201 - t4 * t9 * t9 * t58 + t4 * t8 * t8 * t58));
+    let t221 = t0
+        * (t3 * t7 * t219
+            + t2 * t7 * (t5 * t6 * t197 - t4 * t9 * t9 * t63 + t4 * t8 * t8 * t63));
+    let t222 = t0 * t139;
+    let t223 = t0 * t146;
+    let t224 = t223 - t21;
+    let t225 = p.i6zz * t224;
+    let t226 = t7
+        * (t6 * (t0 * t144 - t1 * t142) + t8 * t9 * (p.i6xx * (t20 - t19) + t225));
+    let t227 = p.o6z * p.m6 * (t0 * t155 - t1 * t152);
+    let t228 = t0 * (t143 - t3 * t5 * t50);
+    let t229 = t19 + t223;
+    let t230 = p.i6zz * t229;
+    let t231 = t8 * t9 * (p.i6xx * t166 + t230);
+    let t232 = t7 * (t6 * (t228 + t1 * (t2 * t5 * t68 - t141)) + t231);
+    let t233 = t1 * (t2 * t4 * t123 - t151);
+    let t234 = p.o6z * p.m6 * (t0 * (t153 - t3 * t4 * t22) + t233);
+    let t235 = t6 * t150;
+    let t236 = t7 * t7 * t145;
+    let t237 = t7
+        * (t6
+            * (t0 * (t2 * t5 * t197 + t3 * t4 * t197)
+                + t1 * (t2 * t4 * t197 + t3 * t5 * t201)) - t9 * t9 * t149
+            + t8 * t8 * t149);
+    let t238 = t1 * t37;
+    let t239 = t0 * t158;
+    let t240 = t1 * t162;
+    let t241 = t0 * t164;
+    let t242 = t9 * (p.i6xx * (t239 - t238) + p.i6zz * (t241 - t240));
+    let t243 = p.i5zz * t224;
+    let t244 = t9
+        * (p.i6xx * (t0 * (t39 - t38) + t1 * (t159 - t36))
+            + p.i6zz * (t0 * (t163 - t157) + t1 * (t35 - t161)));
+    let t245 = p.i5zz * t229;
+    let t246 = t9 * (p.i6xx * (t239 + t240) + p.i6zz * (t238 + t241));
+    let t247 = t2 * t5 * t7 * t8;
+    let t248 = t3 * t4 * t7 * t8;
+    let t249 = t2 * t4 * t7 * t8;
+    let t250 = t3 * t5 * t7 * t8;
+    let t251 = t8 * t165;
+    let t252 = t26 - t27;
+    let t253 = t32 + t33;
+    let t254 = t9
+        * (p.i6xx * (t0 * (t2 * t252 + t3 * t253) + t1 * (t3 * t28 + t2 * t253))
+            + p.i6zz * (t0 * (t2 * t28 + t3 * t34) + t1 * (t2 * t34 + t3 * t252)));
+    let t255 = p.i6yy * t7 * (t18 - t17);
+    let t256 = p.i6yy * t7 * t147;
+    let t257 = p.i6yy * t6 * t166;
+    let t258 = p.o6z * p.m6 * t2 * t4;
+    let t259 = -2.0 * t3 * t168 - 2.0 * t258;
+    let t260 = p.o3z * (2.0 * p.o6z * p.m6 * t3 * t5 - 2.0 * t258);
+    let t261 = t7 * t9 * t9 * t58;
+    let t262 = t7 * t8 * t8 * t58;
+    let t263 = p.i6yy * t7;
+    let t264 = 0.5 * t172 + 0.5 * t173;
+    let t265 = t174 + 0.5 * t175 + 0.5 * t176 + 0.5 * t177 - t178;
+    let t266 = 0.5 * t184 + 0.5 * t185 + 0.5 * t186 + 0.5 * t187;
+    let t267 = 0.5 * t192 + 0.5 * t193 + 0.5 * t194;
+    let t268 = t195 - t196 + 0.5 * t207 + 0.5 * t208 + 0.5 * t209;
+    let t269 = 0.5 * t211 - 0.5 * t210 + 0.5 * t212 + 0.5 * t222;
+    let t270 = 0.5 * t214 + 0.5 * t215 + 0.5 * t226 + 0.5 * t227;
+    let t271 = 0.5 * t217 + 0.5 * t218 + 0.5 * t225 + 0.5 * t242 + 0.5 * t243;
+    let t272 = 0.5 * t220 + 0.5 * t221 + 0.5 * t255;
+    let t273 = 0.5 * t214 + 0.5 * t215 + 0.5 * t232 + 0.5 * t234;
+    let t274 = 0.5 * t217 + 0.5 * t218 + 0.5 * t230 + 0.5 * t244 + 0.5 * t245;
+    let t275 = 0.5 * t220 + 0.5 * t221 + 0.5 * t256;
+    let t276 = 0.5 * t230 + 0.5 * t235 - 0.5 * t236 + 0.5 * t245 + 0.5 * t246;
+    let t277 = 0.5 * t237 + 0.5 * t256;
+    let t278 = 0.5 * t251 + 0.5 * t254 + 0.5 * t257;
+    let t279 = 0.5 * t210 + 0.5 * t211 + 0.5 * t212 - 0.5 * t222;
+    let t280 = 0.5 * t214 + 0.5 * t215 - 0.5 * t226 - 0.5 * t227;
+    let t281 = 0.5 * t217 + 0.5 * t218 - 0.5 * t225 - 0.5 * t242 - 0.5 * t243;
+    let t282 = 0.5 * t220 + 0.5 * t221 - 0.5 * t255;
+    let t283 = 0.5 * t260 - t85;
+    let t284 = dq5 * t6 * t7 * t50;
+    let t285 = dq6 * t7 * t7 * t197;
+    let t286 = dq2 * p.o3z * t259;
+    let t287 = p.o3z * p.o6z * p.m6 * t16 - t85;
+    let t288 = dq2 * t6 * t7 * t50;
+    let t289 = dq3 * t6 * t7 * t50;
+    let t290 = dq4 * t6 * t7 * t50;
+    let t291 = dq5 * t6 * t8 * t9 * t58;
+    let t292 = 0.5 * t262 - 0.5 * t261 - 0.5 * t263;
+    let t293 = dq6 * t292;
+    let t294 = dq2 * t7 * t7 * t197;
+    let t295 = dq3 * t7 * t7 * t197;
+    let t296 = dq4 * t7 * t7 * t197;
+    let t297 = dq5 * t292;
+    let t298 = 0.5 * t222 - 0.5 * t210 - 0.5 * t211 - 0.5 * t212;
+    let t299 = 0.5 * t214 + 0.5 * t215 - 0.5 * t232 - 0.5 * t234;
+    let t300 = 0.5 * t217 + 0.5 * t218 - 0.5 * t230 - 0.5 * t244 - 0.5 * t245;
+    let t301 = 0.5 * t220 + 0.5 * t221 - 0.5 * t256;
+    let t302 = dq4 * p.o4z * p.o6z * p.m6 * t4;
+    let t303 = dq2 * p.o4z * p.o6z * p.m6 * t4;
+    let t304 = dq3 * p.o4z * p.o6z * p.m6 * t4;
+    let t305 = 0.5 * t226 - 0.5 * t214 - 0.5 * t215 + 0.5 * t227;
+    let t306 = 0.5 * t232 - 0.5 * t214 - 0.5 * t215 + 0.5 * t234;
+    let t307 = 0.5 * t235 - 0.5 * t230 - 0.5 * t236 - 0.5 * t245 - 0.5 * t246;
+    let t308 = 0.5 * t237 - 0.5 * t256;
+    let t309 = 0.5 * t225 - 0.5 * t217 - 0.5 * t218 + 0.5 * t242 + 0.5 * t243;
+    let t310 = 0.5 * t230 - 0.5 * t217 - 0.5 * t218 + 0.5 * t244 + 0.5 * t245;
+    let t311 = 0.5 * t230 - 0.5 * t235 + 0.5 * t236 + 0.5 * t245 + 0.5 * t246;
+    let t312 = 0.5 * t251 + 0.5 * t254 - 0.5 * t257;
+    let t313 = 0.5 * t262 - 0.5 * t261 + 0.5 * t263;
+    let t314 = dq6 * t313;
+    let t315 = t195 - t196;
+    let t316 = 0.5 * t255 - 0.5 * t220 - 0.5 * t221;
+    let t317 = 0.5 * t256 - 0.5 * t220 - 0.5 * t221;
+    let t318 = 0.5 * t256 - 0.5 * t237;
+    let t319 = 0.5 * t257 - 0.5 * t251 - 0.5 * t254;
+    let t320 = 0.5 * t261 - 0.5 * t262 - 0.5 * t263;
+    let t321 = dq5 * t320;
+    let t322 = p.g * t2 * (t80 - t83 + t167);
+    let t323 = t1 * (p.g * t3 * t168 + p.g * p.o6z * p.m6 * t2 * t4);
+    let t324 = p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t40 + t42 + t45 + t91
+        + t1 * t105 + t3 * t111 + t5 * t112
+        + p.o2y * (p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6) + 2.0 * t114 + 2.0 * t116)
+        + p.o3z * (t117 + 2.0 * t2 * t118) + p.o3y * (t114 + 2.0 * t116)
+        + p.o5y * p.o5y * t115 + t119;
+    let t325 = 1.0 / t324;
+    let t326 = (t1 * t132 + t138) * t325;
+    let t327 = (t138 + t1 * t139) * t325;
+    let t328 = (t7 * t150 + p.o6z * p.m6 * (t0 * t152 + t1 * t155)) * t325;
+    let t329 = (t148 + t9 * t165 + p.i5zz * t147) * t325;
+    let t330 = p.i6yy * t7 * t166 * t325;
+    let t331 = p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t40 + t42 + t46 + t51
+        + p.o3z * (t117 + 2.0 * t2 * t168 - 2.0 * t169) + t170 - t324 * t326 * t326;
+    let t332 = 1.0 / t331;
+    let t333 = t332
+        * (p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51
+            + p.o4z * (t90 - 2.0 * t167 + p.o3z * t2 * t89)
+            + p.o3z * (p.o6z * p.m6 * t12 + p.m3 * p.c3z * t2) - t324 * t326 * t327);
+    let t334 = t332
+        * (p.i4yy + p.i5yy + p.i6yy + t51 + p.o6z * p.m6 * (p.o6z - t43 + p.o3z * t12)
+            - t324 * t326 * t328);
+    let t335 = t332 * (t171 - t324 * t326 * t329);
+    let t336 = t332 * (t44 - t324 * t326 * t330);
+    let t337 = p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51 + t170
+        - t324 * t327 * t327 - t331 * t333 * t333;
+    let t338 = 1.0 / t337;
+    let t339 = t338
+        * (p.i4yy + p.i5yy + p.i6yy + t51 + p.o6z * p.m6 * (p.o6z - t43)
+            - t324 * t327 * t328 - t331 * t333 * t334);
+    let t340 = t338 * (t171 - t324 * t327 * t329 - t331 * t333 * t335);
+    let t341 = t338 * (t44 - t324 * t327 * t330 - t331 * t333 * t336);
+    let t342 = p.i4yy + p.i5yy + p.i6yy + t46 + t51 - t324 * t328 * t328
+        - t331 * t334 * t334 - t337 * t339 * t339;
+    let t343 = 1.0 / t342;
+    let t344 = t343
+        * (t171 - t324 * t328 * t329 - t331 * t334 * t335 - t337 * t339 * t340);
+    let t345 = t343
+        * (t44 - t324 * t328 * t330 - t331 * t334 * t336 - t337 * t339 * t341);
+    let t346 = p.i5zz + t45 + t119 - t324 * t329 * t329 - t331 * t335 * t335
+        - t337 * t340 * t340 - t342 * t344 * t344;
+    let t347 = 1.0 / t346;
+    let t348 = t347
+        * (-t324 * t329 * t330 - t331 * t335 * t336 - t337 * t340 * t341
+            - t342 * t344 * t345);
+    let t349 = u[0]
+        - dq1 * (dq2 * t264 + dq3 * t265 + dq4 * t266 + dq5 * t267 + dq6 * t268)
         - dq2
-            * (dq1 * t480
-                + dq2
-                    * (p.o2y * p.m2 * p.c2z * t0 + p.m3 * (t336 + p.o3z * t3 * t109)
-                        + p.m4 * (t337 + t338)
-                        + p.m5 * (t155 * t232 + t159 * t239 + t133 * t242) + t339 + t340
-                        + p.m6 * (t177 * t257 + t178 * t264 + t181 * t267) + t341 + t342
-                        + t343) + dq3 * t485 + dq4 * t486 + dq5 * t487 + dq6 * t488)
+            * (dq1 * t264 + dq2 * (t0 * t132 - t210) + dq3 * t269 + dq4 * t270
+                + dq5 * t271 + dq6 * t272)
         - dq3
-            * (dq1 * t481 + dq2 * t485
-                + dq3
-                    * (t339 + t340 + t341 + t342 + t343 + t405 + t407
-                        + p.m5
-                            * (p.o4z * t5 * t7 * t280 - p.o4z * t5 * t6 * t278
-                                + p.o4z * t4 * t281)
-                        + p.m6 * (t182 * t287 + t183 * t289 + t187 * t290)) + dq4 * t489
-                + dq5 * t490 + dq6 * t491)
+            * (dq1 * t265 + dq2 * t269 + dq3 * (t211 + t212) + dq4 * t273 + dq5 * t274
+                + dq6 * t275)
         - dq4
-            * (dq1 * t482 + dq2 * t486 + dq3 * t489
+            * (dq1 * t266 + dq2 * t270 + dq3 * t273
                 + dq4
-                    * (t339 + t340 + t341 + t342 + t343
-                        + p.m6
-                            * (p.o6z * t6 * t8 * t303 - p.o6z * t7 * t305
-                                + p.o6z * t6 * t9 * t306)) + dq5 * t492 + dq6 * t493)
+                    * (t7 * (t231 + t6 * (t228 + t1 * (t3 * t4 * t68 - t140)))
+                        + p.o6z * p.m6 * (t233 + t0 * (t154 - t2 * t5 * t22)))
+                + dq5 * t276 + dq6 * t277)
         - dq5
-            * (dq1 * t483 + dq2 * t487 + dq3 * t490 + dq4 * t492
-                + dq5 * (p.i6zz * t8 * t316 - p.i6xx * t9 * t320) + dq6 * t494)
-        - dq6 * (dq1 * t484 + dq2 * t488 + dq3 * t491 + dq4 * t493 + dq5 * t494);
-    let t615 = p.g * p.m2 * p.c2z * t0 - p.g * p.m3 * (p.c3z * t14 - t13)
-        - p.g * p.m4 * t229 - p.g * p.m5 * t229 - p.g * p.m6 * t251 + u[1]
+            * (dq1 * t267 + dq2 * t271 + dq3 * t274 + dq4 * t276
+                + dq5 * t9
+                    * (p.i6xx * (t0 * (t247 + t248) + t1 * (t249 - t250))
+                        + p.i6zz * (t0 * (-t247 - t248) + t1 * (t250 - t249)))
+                + dq6 * t278)
+        - dq6 * (dq1 * t268 + dq2 * t272 + dq3 * t275 + dq4 * t277 + dq5 * t278);
+    let t350 = u[1] - t0 * (t322 + p.g * (t98 + t169 - p.m2 * p.c2z)) - t323
         - dq1
-            * (dq1
-                * (t208 + t209 - t210 - 0.5 * t216 - t217 - t218 - 0.5 * t222 - t223
-                    - t224 - 0.5 * t243 - t244 - t245 - t246 - 0.5 * t268 - t269 - t270
-                    - t271) + dq3 * t495 + dq4 * t496 + dq5 * t497 + dq6 * t498)
-        - dq2 * (dq3 * t499 + dq4 * t500 + dq5 * t501 + dq6 * t502)
+            * (dq1 * (-0.5 * t172 - 0.5 * t173) + dq3 * t279 + dq4 * t280 + dq5 * t281
+                + dq6 * t282)
+        - dq2 * (0.5 * dq3 * p.o3z * t259 + dq4 * t283 + t284 + 0.5 * t285)
         - dq3
-            * (dq1 * t495 + dq2 * t499
+            * (t284 + 0.5 * t285 + dq1 * t279 + 0.5 * t286
                 + dq3
-                    * (p.m4 * (t460 - p.o4z * t5 * t275) - p.o3z * p.m3 * p.c3z * t3
-                        + p.m5 * (t460 - p.o4z * t5 * t6 * t347 + p.o4z * t5 * t7 * t348)
-                        + p.m6 * (t182 * t357 + t183 * t361 + t187 * t362)) + dq4 * t503
-                + t505 + t507)
+                    * (p.o3z * (p.o6z * p.m6 * t16 - p.m3 * p.c3z * t3)
+                        - p.o3z * p.o4z * t3 * t89) + dq4 * t287)
         - dq4
-            * (dq1 * t496 + dq2 * t500 + dq3 * t503
-                + dq4 * p.m6
-                    * (p.o6z * t6 * t8 * t372 - p.o6z * t7 * t374
-                        + p.o6z * t6 * t9 * t375) + t509 + t511)
-        - dq5 * (dq1 * t497 + dq2 * t501 + dq3 * t504 + dq4 * t508 + t512 + t514)
-        - dq6 * (dq1 * t498 + dq2 * t502 + dq3 * t506 + dq4 * t510 + t515);
-    let t616 = p.g * p.m3 * p.c3z * t0 * t2 - p.g * p.m3 * p.c3z * t1 * t3
-        + p.g * p.o4z * p.m4 * t0 * t2 - p.g * p.o4z * p.m4 * t1 * t3
-        + p.g * p.o4z * p.m5 * t0 * t2 - p.g * p.o4z * p.m5 * t1 * t3
-        + p.g * p.o4z * p.m6 * t0 * t2 - p.g * p.o4z * p.m6 * t1 * t3 - t559 - t560
-        - t561 + t562 + u[2]
+            * (t284 + 0.5 * t285 + dq1 * t280 + dq2 * t283 + dq3 * t287
+                + dq4 * p.o6z * p.m6 * (p.o3z * t16 - p.o4z * t4))
+        - dq5 * (dq1 * t281 + t288 + t289 + t290 + t291 + t293)
+        - dq6 * (dq1 * t282 + 0.5 * t294 + 0.5 * t295 + 0.5 * t296 + t297) - t326 * t349;
+    let t351 = u[2] - t323 - t0 * (t322 + p.g * p.o6z * p.m6 * t3 * t4)
         - dq1
-            * (dq1
-                * (-t217 - t218 - t223 - t224 - t244 - t245 - t246 - t269 - t270 - t271
-                    - 0.5 * t272 - 0.5 * t274 - 0.5 * t282 - 0.5 * t291) + dq2 * t516
-                + dq4 * t517 + dq5 * t518 + dq6 * t519)
-        - dq2
-            * (t505 + t507 + dq1 * t516
-                + dq2 * (-0.5 * t441 - 0.5 * t443 - 0.5 * t444 - 0.5 * t445)
-                + dq4 * t520) - dq3 * (t523 - t521 + t525)
-        - dq4 * (t523 - t521 + t525 + dq1 * t517 + dq2 * t520 - t526)
-        - dq5 * (t512 + t514 + dq1 * t518 + dq2 * t504 + t527 + t528)
-        - dq6 * (t515 + dq1 * t519 + dq2 * t506 + t529 + t530);
-    let t617 = t562 - t559 - t560 - t561 + u[3]
+            * (dq1 * (t178 - t174 - 0.5 * t175 - 0.5 * t176 - 0.5 * t177) + dq2 * t298
+                + dq4 * t299 + dq5 * t300 + dq6 * t301)
+        - dq2 * (t284 + 0.5 * t285 - 0.5 * t286 + dq1 * t298 - t302)
+        - dq3 * (t284 + 0.5 * t285 - t302)
+        - dq4 * (t284 + 0.5 * t285 - t302 + dq1 * t299 - t303 - t304)
+        - dq5 * (t288 + t289 + t290 + t291 + t293 + dq1 * t300)
+        - dq6 * (0.5 * t294 + 0.5 * t295 + 0.5 * t296 + t297 + dq1 * t301) - t327 * t349
+        - t333 * t350;
+    let t352 = u[3] - p.g * p.o6z * p.m6 * t229
         - dq1
-            * (dq1
-                * (-t223 - t224 - t244 - t245 - t246 - t269 - t270 - t271 - 0.5 * t292
-                    - 0.5 * t298 - 0.5 * t307) + dq2 * t531 + dq3 * t532 + dq5 * t533
-                + dq6 * t534)
-        - dq2
-            * (t509 + t511 + dq1 * t531 + dq2 * (-0.5 * t447 - 0.5 * t448 - 0.5 * t449)
-                + dq3 * t535) - dq3 * (t523 + t525 + t526 + dq1 * t532 + dq2 * t535)
-        - dq4 * (t523 + t525)
-        - dq5 * (t512 + t514 + t527 + t528 + dq1 * t533 + dq2 * t508)
-        - dq6 * (t515 + t529 + t530 + dq1 * t534 + dq2 * t510);
-    let t618 = u[4]
+            * (dq1 * (-0.5 * t184 - 0.5 * t185 - 0.5 * t186 - 0.5 * t187) + dq2 * t305
+                + dq3 * t306 + dq5 * t307 + dq6 * t308)
+        - dq2 * (t284 + 0.5 * t285 + t304 + dq1 * t305 + dq2 * (t85 - 0.5 * t260))
+        - dq3 * (t284 + 0.5 * t285 + t303 + t304 + dq1 * t306)
+        - dq4 * (t284 + 0.5 * t285)
+        - dq5 * (t288 + t289 + t290 + t291 + t293 + dq1 * t307)
+        - dq6 * (0.5 * t294 + 0.5 * t295 + 0.5 * t296 + t297 + dq1 * t308) - t328 * t349
+        - t334 * t350 - t339 * t351;
+    let t353 = u[4]
         - dq1
-            * (dq1 * (-0.5 * t313 - t314 - t315 - 0.5 * t324 - t325 - t326 - t327)
-                + dq2 * t536 + dq3 * t537 + dq4 * t538 + dq6 * t539)
-        - dq2
-            * (dq1 * t536
-                + dq2 * (t452 - 0.5 * t450 - t451 - 0.5 * t453 - t454 + t455 - t456)
-                + dq3 * t540 + dq4 * t541 + t543)
-        - dq3 * (t543 + dq1 * t537 + dq2 * t540 + t545 + t546)
-        - dq4 * (t543 + t545 + t546 + dq1 * t538 + dq2 * t541) - dq5 * dq6 * t547
-        - dq6 * (dq1 * t539 + dq2 * t542 + dq3 * t542 + dq4 * t542 + dq5 * t547);
-    let t619 = u[5]
-        - dq1
-            * (dq1 * (-0.5 * t333 - t334 - t335) + dq2 * t548 + dq3 * t549 + dq4 * t550
-                + dq5 * t551)
-        - dq2
-            * (dq1 * t548 + dq2 * (t458 - 0.5 * t457 - t459) + dq3 * t552 + dq4 * t553
-                + t555) - dq3 * (t555 + dq1 * t549 + dq2 * t552 + t557 + t558)
-        - dq4 * (t555 + t557 + t558 + dq1 * t550 + dq2 * t553)
-        - dq5
-            * (dq1 * t551 + dq2 * t554 + dq3 * t554 + dq4 * t554 + dq5 * (t479 - t478));
+            * (dq1 * (-0.5 * t192 - 0.5 * t193 - 0.5 * t194) + dq2 * t309 + dq3 * t310
+                + dq4 * t311 + dq6 * t312)
+        - dq2 * (dq1 * t309 - t288 - t289 - t290 + t314)
+        - dq3 * (t314 - t288 - t289 - t290 + dq1 * t310)
+        - dq4 * (t314 - t288 - t289 - t290 + dq1 * t311) - dq5 * dq6 * t315
+        - dq6 * (dq1 * t312 + dq2 * t313 + dq3 * t313 + dq4 * t313 + dq5 * t315)
+        - t329 * t349 - t335 * t350 - t340 * t351 - t344 * t352;
+    let t354 = (1.0
+        / (p.i6yy - t324 * t330 * t330 - t331 * t336 * t336 - t337 * t341 * t341
+            - t342 * t345 * t345 - t346 * t348 * t348))
+        * (u[5]
+            - dq1
+                * (dq1 * (t196 - t195 - 0.5 * t207 - 0.5 * t208 - 0.5 * t209)
+                    + dq2 * t316 + dq3 * t317 + dq4 * t318 + dq5 * t319)
+            - dq2 * (dq1 * t316 - 0.5 * t294 - 0.5 * t295 - 0.5 * t296 + t321)
+            - dq3 * (t321 - 0.5 * t294 - 0.5 * t295 - 0.5 * t296 + dq1 * t317)
+            - dq4 * (t321 - 0.5 * t294 - 0.5 * t295 - 0.5 * t296 + dq1 * t318)
+            - dq5
+                * (dq1 * t319 + dq2 * t320 + dq3 * t320 + dq4 * t320
+                    + dq5 * (t196 - t195)) - t330 * t349 - t336 * t350 - t341 * t351
+            - t345 * t352 - t348 * t353);
+    let t355 = t347 * t353 - t348 * t354;
+    let t356 = t343 * t352 - t344 * t355 - t345 * t354;
+    let t357 = t338 * t351 - t339 * t356 - t340 * t355 - t341 * t354;
+    let t358 = t332 * t350 - t333 * t357 - t334 * t356 - t335 * t355 - t336 * t354;
     [
         dq1,
         dq2,
@@ -2966,22 +2019,13 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         dq4,
         dq5,
         dq6,
-        (t564 + t566 * t584 * t584 + t572 * t585 * t585 + t577 * t587 * t587
-            + t581 * t590 * t590 + t583 * t594 * t594) * t614 + t599 * t615 + t600 * t616
-            + t601 * t617 + t602 * t618 + t603 * t619,
-        t599 * t614
-            + (t566 + t572 * t586 * t586 + t577 * t588 * t588 + t581 * t591 * t591
-                + t583 * t595 * t595) * t615 + t604 * t616 + t605 * t617 + t606 * t618
-            + t607 * t619,
-        t600 * t614 + t604 * t615
-            + (t572 + t577 * t589 * t589 + t581 * t592 * t592 + t583 * t596 * t596)
-                * t616 + t608 * t617 + t609 * t618 + t610 * t619,
-        t601 * t614 + t605 * t615 + t608 * t616
-            + (t577 + t581 * t593 * t593 + t583 * t597 * t597) * t617 + t611 * t618
-            + t612 * t619,
-        t602 * t614 + t606 * t615 + t609 * t616 + t611 * t617
-            + (t581 + t583 * t598 * t598) * t618 + t613 * t619,
-        t603 * t614 + t607 * t615 + t610 * t616 + t612 * t617 + t613 * t618 + t583 * t619,
+        t325 * t349 - t326 * t358 - t327 * t357 - t328 * t356 - t329 * t355
+            - t330 * t354,
+        t358,
+        t357,
+        t356,
+        t355,
+        t354,
     ]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
@@ -3087,1336 +2131,891 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t7 = q5.sin();
     let t8 = q6.cos();
     let t9 = q6.sin();
-    let t10 = t1 * t2;
-    let t11 = t0 * t3;
+    let t10 = t2 * t5;
+    let t11 = t3 * t4;
     let t12 = -t10 - t11;
-    let t13 = p.o3z * t0;
-    let t14 = t1 * t3 - t0 * t2;
-    let t15 = p.o3z * t1;
-    let t16 = p.o4z * t3;
-    let t17 = p.o4z * t2;
-    let t18 = t0 * t2 * t4;
-    let t19 = t0 * t3 * t5;
-    let t20 = t1 * t2 * t5;
-    let t21 = t1 * t3 * t4;
-    let t22 = t19 - t18 + t20 + t21;
-    let t23 = p.o4z * t1 * t3;
-    let t24 = p.o4z * t0 * t2;
-    let t25 = t13 - t23 + t24;
-    let t26 = t0 * t2 * t5 + t0 * t3 * t4 + t1 * t2 * t4 - t1 * t3 * t5;
-    let t27 = p.o4z * t0 * t3;
-    let t28 = p.o4z * t1 * t2;
-    let t29 = -t15 - t27 - t28;
-    let t30 = p.o3y + p.o5y;
-    let t31 = t0 * t2 * t4 * t6;
-    let t32 = t0 * t3 * t5 * t6;
-    let t33 = t1 * t2 * t5 * t6;
-    let t34 = t1 * t3 * t4 * t6;
-    let t35 = t32 - t31 + t33 + t34;
-    let t36 = t0 * t2 * t4 * t7;
-    let t37 = t0 * t3 * t5 * t7;
-    let t38 = t1 * t2 * t5 * t7;
-    let t39 = t1 * t3 * t4 * t7;
-    let t40 = t36 - t37 - t38 - t39;
-    let t41 = p.o2y + p.o3y + p.o5y;
-    let t42 = t0 * t2 * t5 * t6;
-    let t43 = t0 * t3 * t4 * t6;
-    let t44 = t1 * t2 * t4 * t6;
-    let t45 = t1 * t3 * t5 * t6;
-    let t46 = t42 + t43 + t44 - t45;
-    let t47 = t1 * t3 * t5 * t7 - t0 * t2 * t5 * t7 - t0 * t3 * t4 * t7
-        - t1 * t2 * t4 * t7;
-    let t48 = t2 * t4 * t9;
-    let t49 = t2 * t5 * t6 * t8;
-    let t50 = t3 * t4 * t6 * t8;
-    let t51 = t3 * t5 * t9;
-    let t52 = t51 - t48 - t49 - t50;
-    let t53 = t2 * t4 * t8;
-    let t54 = t2 * t5 * t6 * t9;
-    let t55 = t3 * t4 * t6 * t9;
-    let t56 = t3 * t5 * t8;
-    let t57 = t53 - t54 - t55 - t56;
-    let t58 = p.o6z * t2 * t4;
-    let t59 = p.o6z * t3 * t5;
-    let t60 = t16 + t58 - t59;
-    let t61 = t2 * t5 * t9 - t2 * t4 * t6 * t8 + t3 * t4 * t9 + t3 * t5 * t6 * t8;
-    let t62 = t2 * t4 * t6 * t9;
-    let t63 = t2 * t5 * t8;
-    let t64 = t3 * t4 * t8;
-    let t65 = t3 * t5 * t6 * t9;
-    let t66 = t65 - t62 - t63 - t64;
-    let t67 = p.o6z * t3 * t4;
-    let t68 = p.o6z * t2 * t5;
-    let t69 = p.o3z + t17 - t67 - t68;
-    let t70 = t0 * t2 * t4 * t6 * t8;
-    let t71 = t0 * t2 * t5 * t9;
-    let t72 = t0 * t3 * t4 * t9;
-    let t73 = t0 * t3 * t5 * t6 * t8;
-    let t74 = t1 * t2 * t4 * t9;
-    let t75 = t1 * t2 * t5 * t6 * t8;
-    let t76 = t1 * t3 * t4 * t6 * t8;
-    let t77 = t1 * t3 * t5 * t9;
-    let t78 = t71 - t70 + t72 + t73 + t74 + t75 + t76 - t77;
-    let t79 = t0 * t2 * t4 * t6 * t9;
-    let t80 = t0 * t2 * t5 * t8;
-    let t81 = t0 * t3 * t4 * t8;
-    let t82 = t0 * t3 * t5 * t6 * t9;
-    let t83 = t1 * t2 * t4 * t8;
-    let t84 = t1 * t2 * t5 * t6 * t9;
-    let t85 = t1 * t3 * t4 * t6 * t9;
-    let t86 = t1 * t3 * t5 * t8;
-    let t87 = t82 - t79 - t80 - t81 - t83 + t84 + t85 + t86;
-    let t88 = p.o6z * t0 * t2 * t5;
-    let t89 = p.o6z * t0 * t3 * t4;
-    let t90 = p.o6z * t1 * t2 * t4;
-    let t91 = p.o6z * t1 * t3 * t5;
-    let t92 = t13 - t23 + t24 - t88 - t89 - t90 + t91;
-    let t93 = t0 * t2 * t4 * t9 + t0 * t2 * t5 * t6 * t8 + t0 * t3 * t4 * t6 * t8
-        - t0 * t3 * t5 * t9 + t1 * t2 * t4 * t6 * t8 - t1 * t2 * t5 * t9
-        - t1 * t3 * t4 * t9 - t1 * t3 * t5 * t6 * t8;
-    let t94 = t0 * t2 * t4 * t8;
-    let t95 = t0 * t2 * t5 * t6 * t9;
-    let t96 = t0 * t3 * t4 * t6 * t9;
-    let t97 = t0 * t3 * t5 * t8;
-    let t98 = t1 * t2 * t4 * t6 * t9;
-    let t99 = t1 * t2 * t5 * t8;
-    let t100 = t1 * t3 * t4 * t8;
-    let t101 = t1 * t3 * t5 * t6 * t9;
-    let t102 = t95 - t94 + t96 + t97 + t98 + t99 + t100 - t101;
-    let t103 = p.o6z * t0 * t2 * t4;
-    let t104 = p.o6z * t0 * t3 * t5;
-    let t105 = p.o6z * t1 * t2 * t5;
-    let t106 = p.o6z * t1 * t3 * t4;
-    let t107 = t104 - t15 - t27 - t28 - t103 + t105 + t106;
-    let t108 = p.c3z + p.o3z * t2;
-    let t109 = p.o2y * t0 * t3 + p.o2y * t1 * t2 + p.o3y * t0 * t3 + p.o3y * t1 * t2;
-    let t110 = t13 + p.c3z * t0 * t2 - p.c3z * t1 * t3;
-    let t111 = p.o2y * t0 * t2;
-    let t112 = p.o2y * t1 * t3;
-    let t113 = p.o3y * t0 * t2;
-    let t114 = p.o3y * t1 * t3;
-    let t115 = t112 - t111 - t113 + t114;
-    let t116 = p.o3z * t2 * t4;
-    let t117 = p.o3z * t3 * t5;
-    let t118 = p.o4z * t4;
-    let t119 = t117 - t116 - t118;
-    let t120 = p.o3z * t2 * t5;
-    let t121 = p.o3z * t3 * t4;
-    let t122 = -t120 - t121 - p.o4z * t5;
-    let t123 = p.o2y * t0 * t2 * t4 - p.o2y * t0 * t3 * t5 - p.o2y * t1 * t2 * t5
-        - p.o2y * t1 * t3 * t4 + p.o3y * t0 * t2 * t4 - p.o3y * t0 * t3 * t5
-        - p.o3y * t1 * t2 * t5 - p.o3y * t1 * t3 * t4;
-    let t124 = p.o2y * t0 * t2 * t5;
-    let t125 = p.o2y * t0 * t3 * t4;
-    let t126 = p.o2y * t1 * t2 * t4;
-    let t127 = p.o2y * t1 * t3 * t5;
-    let t128 = p.o3y * t0 * t2 * t5;
-    let t129 = p.o3y * t0 * t3 * t4;
-    let t130 = p.o3y * t1 * t2 * t4;
-    let t131 = p.o3y * t1 * t3 * t5;
-    let t132 = t124 + t125 + t126 - t127 + t128 + t129 + t130 - t131;
-    let t133 = t116 - t117 + t118;
-    let t134 = t133 * t133;
-    let t135 = p.o4z * t4 * t133;
-    let t136 = t7 * t41;
-    let t137 = t25 * t35 + t136 + t29 * t46;
-    let t138 = t6 * t41;
-    let t139 = t25 * t40 + t138 + t29 * t47;
-    let t140 = t47 * t122;
-    let t141 = t22 * t139;
-    let t142 = t140 - t141;
-    let t143 = t22 * t137 - t46 * t122;
-    let t144 = t46 * t139 - t47 * t137;
-    let t145 = p.o3z * t2 * t4 * t6;
-    let t146 = p.o3z * t3 * t5 * t6;
-    let t147 = p.o4z * t4 * t6;
-    let t148 = p.o3z * t2 * t4 * t7;
-    let t149 = p.o3z * t3 * t5 * t7;
-    let t150 = p.o4z * t4 * t7;
-    let t151 = p.o3y * t6 + t148 - t149 + t150 + p.o5y * t6;
-    let t152 = p.o3z * t2 * t5 * t6;
-    let t153 = p.o3z * t3 * t4 * t6;
-    let t154 = p.o4z * t5 * t6;
-    let t155 = -t152 - t153 - t154;
-    let t156 = p.o3z * t2 * t5 * t7;
-    let t157 = p.o3z * t3 * t4 * t7;
-    let t158 = p.o4z * t5 * t7;
-    let t159 = t156 + t157 + t158;
-    let t160 = p.i5xx * t7 * t46;
-    let t161 = p.i5yy * t6 * t47;
-    let t162 = p.i5xx * t7 * t7;
-    let t163 = p.i5yy * t6 * t6;
-    let t164 = t78 * t92 + t7 * t8 * t41 + t93 * t107;
-    let t165 = t138 + t40 * t92 + t47 * t107;
-    let t166 = t7 * t9 * t41;
-    let t167 = t87 * t92 + t166 + t102 * t107;
-    let t168 = t47 * t167 - t102 * t165;
-    let t169 = t102 * t164 - t93 * t167;
-    let t170 = t93 * t165;
-    let t171 = t47 * t164;
-    let t172 = t170 - t171;
-    let t173 = t52 * t60 + t7 * t8 * t30 + t61 * t69;
-    let t174 = t7 * t9 * t30;
-    let t175 = t57 * t60 + t174 + t66 * t69;
-    let t176 = t7 * t9 * t151;
-    let t177 = t6 * t175 - t176;
-    let t178 = t7 * t9 * t173 - t7 * t8 * t175;
-    let t179 = t7 * t8 * t151;
-    let t180 = t6 * t173;
-    let t181 = t179 - t180;
-    let t182 = p.o6z * t6 * t8 - p.o4z * t4 * t9 - p.o4z * t5 * t6 * t8;
-    let t183 = t158 - p.o6z * t7;
-    let t184 = p.o4z * t4 * t8;
-    let t185 = p.o4z * t5 * t6 * t9;
-    let t186 = p.o6z * t6 * t9;
-    let t187 = t184 - t185 + t186;
-    let t188 = p.i6yy * t6;
-    let t189 = p.i6xx * t7 * t8 * t93;
-    let t190 = p.i6yy * t6 * t47;
-    let t191 = p.i6zz * t7 * t9 * t102;
-    let t192 = p.i6xx * t7 * t7 * t8 * t8;
-    let t193 = p.i6yy * t6 * t6;
-    let t194 = p.i6zz * t7 * t7 * t9 * t9;
-    let t195 = p.i6xx * t7 * t8 * t9;
-    let t196 = p.i6zz * t7 * t8 * t9;
-    let t197 = p.o2y * p.m2 * p.c2z * t1 + p.m3 * (t108 * t109 + p.o3z * t3 * t115)
-        + p.m4 * (t122 * t123 + t132 * t133)
-        + p.m5 * (t142 * t155 + t143 * t159 + t133 * t144) + t160 + t161
-        + p.m6 * (t168 * t177 + t169 * t178 + t172 * t181) + t189 + t190 + t191;
-    let t198 = p.m3 * p.c3z * t109 + p.m4 * (p.o4z * t4 * t132 - p.o4z * t5 * t123)
-        + t160 + t161
-        + p.m5 * (p.o4z * t5 * t7 * t143 - p.o4z * t5 * t6 * t142 + p.o4z * t4 * t144)
-        + t189 + t190 + t191 + p.m6 * (t168 * t182 + t169 * t183 + t172 * t187);
-    let t199 = t160 + t161 + t189 + t190 + t191
-        + p.m6 * (p.o6z * t6 * t8 * t168 - p.o6z * t7 * t169 + p.o6z * t6 * t9 * t172);
-    let t200 = p.i5zz * t22 - p.i6xx * t9 * t93 + p.i6zz * t8 * t102;
-    let t201 = p.i6yy * t1 * t3 * t5 * t7 - p.i6yy * t0 * t2 * t5 * t7
-        - p.i6yy * t0 * t3 * t4 * t7 - p.i6yy * t1 * t2 * t4 * t7;
-    let t202 = p.o4z * p.o6z * p.m6 * t5;
-    let t203 = p.i5yy * t7 * t7;
-    let t204 = p.o6z * p.o6z * p.m6;
-    let t205 = p.i6xx * t7 * t7;
-    let t206 = p.i6xx * t7 * t7 * t9 * t9;
-    let t207 = p.i6yy * t7 * t7;
-    let t208 = p.m2 * p.c2z * p.c2z * t0 * t1;
-    let t209 = p.i2xx * t0 * t1;
-    let t210 = p.i2zz * t0 * t1;
-    let t211 = t111 - t112 + t113 - t114;
-    let t212 = t109 * t211;
-    let t213 = p.c3z * t1 * t2;
-    let t214 = p.c3z * t0 * t3;
-    let t215 = t109 * t115;
-    let t216 = p.m3 * (2.0 * t212 + 2.0 * t110 * (-t15 - t213 - t214) + 2.0 * t215);
-    let t217 = p.i3xx * t14 * (t10 + t11);
-    let t218 = p.i3zz * t12 * t14;
-    let t219 = t127 - t124 - t125 - t126 - t128 - t129 - t130 + t131;
-    let t220 = t123 * t219;
-    let t221 = t123 * t132;
-    let t222 = p.m4 * (2.0 * t220 + 2.0 * t25 * t29 + 2.0 * t221);
-    let t223 = p.i4xx * t26 * (t18 - t19 - t20 - t21);
-    let t224 = p.i4zz * t22 * t26;
-    let t225 = t37 - t36 + t38 + t39;
-    let t226 = t122 * t225;
-    let t227 = t26 * t139;
-    let t228 = t25 * t47;
-    let t229 = t23 - t13 - t24;
-    let t230 = t29 * t225;
-    let t231 = t29 * t40 + t228 + t47 * t229 + t230;
-    let t232 = t226 - t227 - t22 * t231;
-    let t233 = t26 * t137;
-    let t234 = t25 * t46;
-    let t235 = t31 - t32 - t33 - t34;
-    let t236 = t29 * t235;
-    let t237 = t29 * t35 + t234 + t46 * t229 + t236;
-    let t238 = t122 * t235;
-    let t239 = t233 + t22 * t237 - t238;
-    let t240 = t139 * t235;
-    let t241 = t137 * t225;
-    let t242 = t240 + t46 * t231 - t241 - t47 * t237;
-    let t243 = p.m5 * (2.0 * t142 * t232 + 2.0 * t143 * t239 + 2.0 * t144 * t242);
-    let t244 = p.i5xx * t46 * t235;
-    let t245 = p.i5yy * t47 * t225;
-    let t246 = p.i5zz * t22 * t26;
-    let t247 = t167 * t225;
-    let t248 = t92 * t102;
-    let t249 = t79 + t80 + t81 - t82 + t83 - t84 - t85 - t86;
-    let t250 = t107 * t249;
-    let t251 = t23 - t13 - t24 + t88 + t89 + t90 - t91;
-    let t252 = t248 + t87 * t107 + t250 + t102 * t251;
-    let t253 = t165 * t249;
-    let t254 = t47 * t92;
-    let t255 = t107 * t225;
-    let t256 = t254 + t40 * t107 + t255 + t47 * t251;
-    let t257 = t247 + t47 * t252 - t253 - t102 * t256;
-    let t258 = t164 * t249;
-    let t259 = t92 * t93;
-    let t260 = t70 - t71 - t72 - t73 - t74 - t75 - t76 + t77;
-    let t261 = t107 * t260;
-    let t262 = t259 + t78 * t107 + t261 + t93 * t251;
-    let t263 = t167 * t260;
-    let t264 = t258 + t102 * t262 - t263 - t93 * t252;
-    let t265 = t165 * t260;
-    let t266 = t164 * t225;
-    let t267 = t265 + t93 * t256 - t266 - t47 * t262;
-    let t268 = p.m6 * (2.0 * t168 * t257 + 2.0 * t169 * t264 + 2.0 * t172 * t267);
-    let t269 = p.i6xx * t93 * t260;
-    let t270 = p.i6yy * t47 * t225;
-    let t271 = p.i6zz * t102 * t249;
-    let t272 = p.m3 * (2.0 * t212 + 2.0 * t215 + 2.0 * t110 * (-t213 - t214));
-    let t273 = -t27 - t28;
-    let t274 = p.m4 * (2.0 * t220 + 2.0 * t221 + 2.0 * t25 * t273);
-    let t275 = t117 - t116;
-    let t276 = t23 - t24;
-    let t277 = t228 + t230 + t40 * t273 + t47 * t276;
-    let t278 = t226 - t227 + t47 * t275 - t22 * t277;
-    let t279 = t234 + t236 + t35 * t273 + t46 * t276;
-    let t280 = t233 - t238 + t22 * t279 - t46 * t275;
-    let t281 = t240 - t241 + t46 * t277 - t47 * t279;
-    let t282 = p.m5 * (2.0 * t142 * t278 + 2.0 * t143 * t280 + 2.0 * t144 * t281);
-    let t283 = t104 - t27 - t28 - t103 + t105 + t106;
-    let t284 = t23 - t24 + t88 + t89 + t90 - t91;
-    let t285 = t248 + t250 + t87 * t283 + t102 * t284;
-    let t286 = t254 + t255 + t40 * t283 + t47 * t284;
-    let t287 = t247 - t253 + t47 * t285 - t102 * t286;
-    let t288 = t259 + t261 + t78 * t283 + t93 * t284;
-    let t289 = t258 - t263 + t102 * t288 - t93 * t285;
-    let t290 = t265 - t266 + t93 * t286 - t47 * t288;
-    let t291 = p.m6 * (2.0 * t168 * t287 + 2.0 * t169 * t289 + 2.0 * t172 * t290);
-    let t292 = p.m4 * (2.0 * t220 + 2.0 * t221);
-    let t293 = t228 + t230;
-    let t294 = t226 - t227 + t47 * t119 - t22 * t293;
-    let t295 = t234 + t236;
-    let t296 = t233 - t238 + t22 * t295 - t46 * t119;
-    let t297 = t240 - t241 + t46 * t293 - t47 * t295;
-    let t298 = p.m5 * (2.0 * t142 * t294 + 2.0 * t143 * t296 + 2.0 * t144 * t297);
-    let t299 = t104 - t103 + t105 + t106;
-    let t300 = t88 + t89 + t90 - t91;
-    let t301 = t248 + t250 + t87 * t299 + t102 * t300;
-    let t302 = t254 + t255 + t40 * t299 + t47 * t300;
-    let t303 = t247 - t253 + t47 * t301 - t102 * t302;
-    let t304 = t259 + t261 + t78 * t299 + t93 * t300;
-    let t305 = t258 - t263 + t102 * t304 - t93 * t301;
-    let t306 = t265 - t266 + t93 * t302 - t47 * t304;
-    let t307 = p.m6 * (2.0 * t168 * t303 + 2.0 * t169 * t305 + 2.0 * t172 * t306);
-    let t308 = t45 - t42 - t43 - t44;
-    let t309 = t25 * t235 - t136 + t29 * t308;
-    let t310 = t122 * t308 - t22 * t309;
-    let t311 = t141 - t140;
-    let t312 = t46 * t309 - t137 * t308;
-    let t313 = p.m5 * (2.0 * t142 * t310 + 2.0 * t143 * t311 + 2.0 * t144 * t312);
-    let t314 = p.i5xx * t46 * t47;
-    let t315 = p.i5yy * t47 * t308;
-    let t316 = t1 * t3 * t5 * t7 * t9 - t0 * t2 * t5 * t7 * t9 - t0 * t3 * t4 * t7 * t9
-        - t1 * t2 * t4 * t7 * t9;
-    let t317 = t92
-        * (t0 * t2 * t4 * t7 * t9 - t0 * t3 * t5 * t7 * t9 - t1 * t2 * t5 * t7 * t9
-            - t1 * t3 * t4 * t7 * t9) + t6 * t9 * t41 + t107 * t316;
-    let t318 = t92 * t235 - t136 + t107 * t308;
-    let t319 = t167 * t308 + t47 * t317 - t165 * t316 - t102 * t318;
-    let t320 = t1 * t3 * t5 * t7 * t8 - t0 * t2 * t5 * t7 * t8 - t0 * t3 * t4 * t7 * t8
-        - t1 * t2 * t4 * t7 * t8;
-    let t321 = t92
-        * (t0 * t2 * t4 * t7 * t8 - t0 * t3 * t5 * t7 * t8 - t1 * t2 * t5 * t7 * t8
-            - t1 * t3 * t4 * t7 * t8) + t6 * t8 * t41 + t107 * t320;
-    let t322 = t164 * t316 + t102 * t321 - t167 * t320 - t93 * t317;
-    let t323 = t165 * t320 + t93 * t318 - t164 * t308 - t47 * t321;
-    let t324 = p.m6 * (2.0 * t168 * t319 + 2.0 * t169 * t322 + 2.0 * t172 * t323);
-    let t325 = p.i6xx * t93 * t320;
-    let t326 = p.i6yy * t47 * t308;
-    let t327 = p.i6zz * t102 * t316;
-    let t328 = t171 - t170;
-    let t329 = t94 - t95 - t96 - t97 - t98 - t99 - t100 + t101;
-    let t330 = t92 * t249 - t166 + t107 * t329;
-    let t331 = t102 * t330 - t167 * t329;
-    let t332 = t165 * t329 - t47 * t330;
-    let t333 = p.m6 * (2.0 * t168 * t328 + 2.0 * t169 * t331 + 2.0 * t172 * t332);
-    let t334 = p.i6xx * t93 * t329;
-    let t335 = p.i6zz * t93 * t102;
-    let t336 = t108 * t211;
-    let t337 = t122 * t219;
-    let t338 = t123 * t133;
-    let t339 = p.i5xx * t7 * t235;
-    let t340 = p.i5yy * t6 * t225;
-    let t341 = p.i6xx * t7 * t8 * t260;
-    let t342 = p.i6yy * t6 * t225;
-    let t343 = p.i6zz * t7 * t9 * t249;
-    let t344 = p.m3 * (t336 + p.o3z * t2 * t115);
-    let t345 = -t120 - t121;
-    let t346 = p.m4 * (t337 + t338 + t123 * t275 + t132 * t345);
-    let t347 = t146 - t145;
-    let t348 = t148 - t149;
-    let t349 = p.m5
-        * (t155 * t278 + t142 * t347 + t159 * t280 + t143 * t348 + t144 * t345
-            + t133 * t281);
-    let t350 = t60 * t66;
-    let t351 = t17 - t67 - t68;
-    let t352 = t54 - t53 + t55 + t56;
-    let t353 = t69 * t352;
-    let t354 = t59 - t16 - t58;
-    let t355 = t350 + t57 * t351 + t353 + t66 * t354;
-    let t356 = -t156 - t157;
-    let t357 = t6 * t355 - t7 * t9 * t356;
-    let t358 = t60 * t61;
-    let t359 = t69 * (t48 + t49 + t50 - t51);
-    let t360 = t358 + t52 * t351 + t359 + t61 * t354;
-    let t361 = t7 * t9 * t360 - t7 * t8 * t355;
-    let t362 = t7 * t8 * t356 - t6 * t360;
-    let t363 = p.m6
-        * (t177 * t287 + t168 * t357 + t178 * t289 + t169 * t361 + t181 * t290
-            + t172 * t362);
-    let t364 = p.m4 * (t337 + t338 + t119 * t123 + t122 * t132);
-    let t365 = t146 - t145 - t147;
-    let t366 = t148 - t149 + t150;
-    let t367 = p.m5
-        * (t155 * t294 + t142 * t365 + t159 * t296 + t143 * t366 + t122 * t144
-            + t133 * t297);
-    let t368 = -t67 - t68;
-    let t369 = t59 - t58;
-    let t370 = t350 + t353 + t57 * t368 + t66 * t369;
-    let t371 = -t156 - t157 - t158;
-    let t372 = t6 * t370 - t7 * t9 * t371;
-    let t373 = t358 + t359 + t52 * t368 + t61 * t369;
-    let t374 = t7 * t9 * t373 - t7 * t8 * t370;
-    let t375 = t7 * t8 * t371 - t6 * t373;
-    let t376 = p.m6
-        * (t177 * t303 + t168 * t372 + t178 * t305 + t169 * t374 + t181 * t306
-            + t172 * t375);
-    let t377 = t152 + t153 + t154;
-    let t378 = p.m5
-        * (t155 * t310 + t142 * t159 + t159 * t311 + t143 * t377 + t133 * t312);
-    let t379 = p.i5xx * t6 * t46;
-    let t380 = p.i5xx * t7 * t47;
-    let t381 = p.i5yy * t7 * t47;
-    let t382 = p.i5yy * t6 * t308;
-    let t383 = t60 * (t2 * t5 * t7 * t9 + t3 * t4 * t7 * t9) + t6 * t9 * t30
-        + t69 * (t2 * t4 * t7 * t9 - t3 * t5 * t7 * t9);
-    let t384 = t145 - p.o3y * t7 - t146 + t147 - p.o5y * t7;
-    let t385 = t6 * t383 - t7 * t175 - t6 * t9 * t151 - t7 * t9 * t384;
-    let t386 = t60 * (t2 * t5 * t7 * t8 + t3 * t4 * t7 * t8) + t6 * t8 * t30
-        + t69 * (t2 * t4 * t7 * t8 - t3 * t5 * t7 * t8);
-    let t387 = t6 * t9 * t173 + t7 * t9 * t386 - t6 * t8 * t175 - t7 * t8 * t383;
-    let t388 = t6 * t8 * t151 + t7 * t8 * t384 + t7 * t173 - t6 * t386;
-    let t389 = p.m6
-        * (t177 * t319 + t168 * t385 + t178 * t322 + t169 * t387 + t181 * t323
-            + t172 * t388);
-    let t390 = p.i6xx * t6 * t8 * t93;
-    let t391 = p.i6xx * t7 * t8 * t320;
-    let t392 = p.i6yy * t7 * t47;
-    let t393 = p.i6yy * t6 * t308;
-    let t394 = p.i6zz * t6 * t9 * t102;
-    let t395 = p.i6zz * t7 * t9 * t316;
-    let t396 = t180 - t179;
-    let t397 = t60 * t352 - t174 + t69 * (t62 + t63 + t64 - t65);
-    let t398 = t7 * t9 * t397 + t7 * t9 * t175;
-    let t399 = -t176 - t6 * t397;
-    let t400 = p.m6
-        * (t177 * t328 + t168 * t396 + t178 * t331 + t169 * t398 + t181 * t332
-            + t172 * t399);
-    let t401 = p.i6xx * t7 * t9 * t93;
-    let t402 = p.i6xx * t7 * t8 * t329;
-    let t403 = p.i6zz * t7 * t8 * t102;
-    let t404 = p.i6zz * t7 * t9 * t93;
-    let t405 = p.m3 * p.c3z * t211;
-    let t406 = p.o4z * t5 * t219;
-    let t407 = p.m4 * (p.o4z * t4 * t123 - t406);
-    let t408 = p.m5
-        * (p.o4z * t5 * t7 * t239 - p.o4z * t5 * t6 * t232 + p.o4z * t4 * t242);
-    let t409 = p.m6 * (t182 * t257 + t183 * t264 + t187 * t267);
-    let t410 = p.m4 * (-t406 - p.o4z * t5 * t132);
-    let t411 = p.m5
-        * (p.o4z * t4 * t7 * t143 - p.o4z * t4 * t6 * t142 - p.o4z * t5 * t6 * t294
-            + p.o4z * t5 * t7 * t296 - p.o4z * t5 * t144 + p.o4z * t4 * t297);
-    let t412 = p.o4z * t5 * t9 - p.o4z * t4 * t6 * t8;
-    let t413 = -p.o4z * t4 * t6 * t9 - p.o4z * t5 * t8;
-    let t414 = p.m6
-        * (t182 * t303 + t168 * t412 + t183 * t305 + p.o4z * t4 * t7 * t169 + t187 * t306
-            + t172 * t413);
-    let t415 = p.m5
-        * (p.o4z * t5 * t7 * t142 - p.o4z * t5 * t6 * t310 + p.o4z * t5 * t6 * t143
-            + p.o4z * t5 * t7 * t311 + p.o4z * t4 * t312);
-    let t416 = p.o4z * t5 * t7 * t8 - p.o6z * t7 * t8;
-    let t417 = t154 - p.o6z * t6;
-    let t418 = p.o4z * t5 * t7 * t9 - p.o6z * t7 * t9;
-    let t419 = p.m6
-        * (t182 * t319 + t168 * t416 + t183 * t322 + t169 * t417 + t187 * t323
-            + t172 * t418);
-    let t420 = t185 - t184 - t186;
-    let t421 = p.m6
-        * (t182 * t328 + t168 * t420 + t183 * t331 + t187 * t332 + t172 * t182);
-    let t422 = p.m6
-        * (p.o6z * t6 * t8 * t257 - p.o6z * t7 * t264 + p.o6z * t6 * t9 * t267);
-    let t423 = p.m6
-        * (p.o6z * t6 * t8 * t287 - p.o6z * t7 * t289 + p.o6z * t6 * t9 * t290);
-    let t424 = p.m6
-        * (p.o6z * t6 * t8 * t319 - p.o6z * t7 * t8 * t168 - p.o6z * t6 * t169
-            - p.o6z * t7 * t322 - p.o6z * t7 * t9 * t172 + p.o6z * t6 * t9 * t323);
-    let t425 = p.m6
-        * (p.o6z * t6 * t8 * t328 - p.o6z * t6 * t9 * t168 - p.o6z * t7 * t331
-            + p.o6z * t6 * t8 * t172 + p.o6z * t6 * t9 * t332);
-    let t426 = p.i5zz * t26;
-    let t427 = p.i6xx * t9 * t260;
-    let t428 = p.i6zz * t8 * t249;
-    let t429 = p.i6xx * t8 * t93;
-    let t430 = p.i6xx * t9 * t329;
-    let t431 = p.i6zz * t9 * t102;
-    let t432 = p.i6zz * t8 * t93;
-    let t433 = p.i6yy * t1 * t2 * t5 * t7;
-    let t434 = p.i6yy * t1 * t3 * t4 * t7;
-    let t435 = p.i6yy * t0 * t2 * t4 * t7;
-    let t436 = p.i6yy * t0 * t3 * t5 * t7;
-    let t437 = p.i6yy * t0 * t2 * t5 * t6;
-    let t438 = p.i6yy * t0 * t3 * t4 * t6;
-    let t439 = p.i6yy * t1 * t2 * t4 * t6;
-    let t440 = p.i6yy * t1 * t3 * t5 * t6;
-    let t441 = p.m3 * (2.0 * p.o3z * p.o3z * t2 * t3 - 2.0 * p.o3z * t3 * t108);
-    let t442 = t133 * t345;
-    let t443 = p.m4 * (2.0 * t122 * t275 + 2.0 * t442);
-    let t444 = p.m5 * (2.0 * t442 + 2.0 * t155 * t347 + 2.0 * t159 * t348);
-    let t445 = p.m6 * (2.0 * t177 * t357 + 2.0 * t178 * t361 + 2.0 * t181 * t362);
-    let t446 = t122 * t133;
-    let t447 = p.m4 * (2.0 * t119 * t122 + 2.0 * t446);
-    let t448 = p.m5 * (2.0 * t446 + 2.0 * t155 * t365 + 2.0 * t159 * t366);
-    let t449 = p.m6 * (2.0 * t177 * t372 + 2.0 * t178 * t374 + 2.0 * t181 * t375);
-    let t450 = p.m5 * (2.0 * t155 * t159 + 2.0 * t159 * t377);
-    let t451 = p.i5xx * t6 * t7;
-    let t452 = p.i5yy * t6 * t7;
-    let t453 = p.m6 * (2.0 * t177 * t385 + 2.0 * t178 * t387 + 2.0 * t181 * t388);
-    let t454 = p.i6xx * t6 * t7 * t8 * t8;
-    let t455 = p.i6yy * t6 * t7;
-    let t456 = p.i6zz * t6 * t7 * t9 * t9;
-    let t457 = p.m6 * (2.0 * t177 * t396 + 2.0 * t178 * t398 + 2.0 * t181 * t399);
-    let t458 = p.i6xx * t7 * t7 * t8 * t9;
-    let t459 = p.i6zz * t7 * t7 * t8 * t9;
-    let t460 = p.o4z * t4 * t345;
-    let t461 = p.o4z * t5 * t133;
-    let t462 = p.m4 * (-p.o4z * t5 * t119 - t461);
-    let t463 = p.m5
-        * (p.o4z * t4 * t122 - t461 - p.o4z * t4 * t6 * t155 - p.o4z * t5 * t6 * t365
-            + p.o4z * t4 * t7 * t159 + p.o4z * t5 * t7 * t366);
-    let t464 = p.m6
-        * (t182 * t372 + t177 * t412 + t183 * t374 + p.o4z * t4 * t7 * t178 + t187 * t375
-            + t181 * t413);
-    let t465 = p.m5 * (p.o4z * t5 * t7 * t155 + p.o4z * t5 * t7 * t377);
-    let t466 = p.m6
-        * (t182 * t385 + t177 * t416 + t183 * t387 + t178 * t417 + t187 * t388
-            + t181 * t418);
-    let t467 = p.m6
-        * (t182 * t396 + t177 * t420 + t183 * t398 + t187 * t399 + t181 * t182);
-    let t468 = p.m6
-        * (p.o6z * t6 * t8 * t357 - p.o6z * t7 * t361 + p.o6z * t6 * t9 * t362);
-    let t469 = p.m6
-        * (p.o6z * t6 * t8 * t385 - p.o6z * t7 * t8 * t177 - p.o6z * t6 * t178
-            - p.o6z * t7 * t387 - p.o6z * t7 * t9 * t181 + p.o6z * t6 * t9 * t388);
-    let t470 = p.m6
-        * (p.o6z * t6 * t8 * t396 - p.o6z * t6 * t9 * t177 - p.o6z * t7 * t398
-            + p.o6z * t6 * t8 * t181 + p.o6z * t6 * t9 * t399);
-    let t471 = p.i6xx * t7 * t9 * t9;
-    let t472 = p.i6xx * t7 * t8 * t8;
-    let t473 = p.i6zz * t7 * t9 * t9;
-    let t474 = p.i6zz * t7 * t8 * t8;
-    let t475 = p.i6yy * t7;
-    let t476 = p.i6xx * t6 * t7;
-    let t477 = p.i6xx * t6 * t7 * t9 * t9;
-    let t478 = p.i6xx * t8 * t9;
-    let t479 = p.i6zz * t8 * t9;
-    let t480 = t210 - t208 - t209 + 0.5 * t216 + t217 + t218 + 0.5 * t222 + t223 + t224
-        + 0.5 * t243 + t244 + t245 + t246 + 0.5 * t268 + t269 + t270 + t271;
-    let t481 = t217 + t218 + t223 + t224 + t244 + t245 + t246 + t269 + t270 + t271
-        + 0.5 * t272 + 0.5 * t274 + 0.5 * t282 + 0.5 * t291;
-    let t482 = t223 + t224 + t244 + t245 + t246 + t269 + t270 + t271 + 0.5 * t292
-        + 0.5 * t298 + 0.5 * t307;
-    let t483 = 0.5 * t313 + t314 + t315 + 0.5 * t324 + t325 + t326 + t327;
-    let t484 = 0.5 * t333 + t334 + t335;
-    let t485 = dq2 * t480 + dq3 * t481 + dq4 * t482 + dq5 * t483 + dq6 * t484;
-    let t486 = t339 + t340 + t341 + t342 + t343 + 0.5 * t344 + 0.5 * t346 + 0.5 * t349
-        + 0.5 * t363 + 0.5 * t405 + 0.5 * t407 + 0.5 * t408 + 0.5 * t409;
-    let t487 = t339 + t340 + t341 + t342 + t343 + 0.5 * t364 + 0.5 * t367 + 0.5 * t376
-        + 0.5 * t422;
-    let t488 = 0.5 * t378 + 0.5 * t379 + 0.5 * t380 - 0.5 * t381 + 0.5 * t382
-        + 0.5 * t389 + 0.5 * t390 + 0.5 * t391 - 0.5 * t392 + 0.5 * t393 + 0.5 * t394
-        + 0.5 * t395 + 0.5 * t426 - 0.5 * t427 + 0.5 * t428;
-    let t489 = 0.5 * t400 - 0.5 * t401 + 0.5 * t402 + 0.5 * t403 + 0.5 * t404
-        + 0.5 * t433 + 0.5 * t434 - 0.5 * t435 + 0.5 * t436;
-    let t490 = dq1 * t480
-        + dq2
-            * (p.o2y * p.m2 * p.c2z * t0 + p.m3 * (t336 + p.o3z * t3 * t109)
-                + p.m4 * (t337 + t338) + p.m5 * (t155 * t232 + t159 * t239 + t133 * t242)
-                + t339 + t340 + p.m6 * (t177 * t257 + t178 * t264 + t181 * t267) + t341
-                + t342 + t343) + dq3 * t486 + dq4 * t487 + dq5 * t488 + dq6 * t489;
-    let t491 = t339 + t340 + t341 + t342 + t343 + 0.5 * t410 + 0.5 * t411 + 0.5 * t414
-        + 0.5 * t423;
-    let t492 = 0.5 * t379 + 0.5 * t380 - 0.5 * t381 + 0.5 * t382 + 0.5 * t390
-        + 0.5 * t391 - 0.5 * t392 + 0.5 * t393 + 0.5 * t394 + 0.5 * t395 + 0.5 * t415
-        + 0.5 * t419 + 0.5 * t426 - 0.5 * t427 + 0.5 * t428;
-    let t493 = 0.5 * t402 - 0.5 * t401 + 0.5 * t403 + 0.5 * t404 + 0.5 * t421
-        + 0.5 * t433 + 0.5 * t434 - 0.5 * t435 + 0.5 * t436;
-    let t494 = dq1 * t481 + dq2 * t486
-        + dq3
-            * (t339 + t340 + t341 + t342 + t343 + t405 + t407
-                + p.m5
-                    * (p.o4z * t5 * t7 * t280 - p.o4z * t5 * t6 * t278
-                        + p.o4z * t4 * t281)
-                + p.m6 * (t182 * t287 + t183 * t289 + t187 * t290)) + dq4 * t491
-        + dq5 * t492 + dq6 * t493;
-    let t495 = 0.5 * t379 + 0.5 * t380 - 0.5 * t381 + 0.5 * t382 + 0.5 * t390
-        + 0.5 * t391 - 0.5 * t392 + 0.5 * t393 + 0.5 * t394 + 0.5 * t395 + 0.5 * t424
-        + 0.5 * t426 - 0.5 * t427 + 0.5 * t428;
-    let t496 = 0.5 * t402 - 0.5 * t401 + 0.5 * t403 + 0.5 * t404 + 0.5 * t425
-        + 0.5 * t433 + 0.5 * t434 - 0.5 * t435 + 0.5 * t436;
-    let t497 = dq1 * t482 + dq2 * t487 + dq3 * t491
+    let t13 = t2 * t4;
+    let t14 = t3 * t5;
+    let t15 = t13 - t14;
+    let t16 = t14 - t13;
+    let t17 = t1 * t12;
+    let t18 = t0 * t16;
+    let t19 = t1 * t15;
+    let t20 = t0 * t12;
+    let t21 = t1 * t16;
+    let t22 = p.o2y + p.o3y + p.o5y;
+    let t23 = t5 * t6 * t8;
+    let t24 = t4 * t9;
+    let t25 = -t23 - t24;
+    let t26 = t5 * t6 * t9;
+    let t27 = t4 * t8;
+    let t28 = t27 - t26;
+    let t29 = t4 * t6 * t8;
+    let t30 = t5 * t9;
+    let t31 = t30 - t29;
+    let t32 = t4 * t6 * t9;
+    let t33 = t5 * t8;
+    let t34 = -t32 - t33;
+    let t35 = t2 * t25;
+    let t36 = t3 * t31;
+    let t37 = t35 + t36;
+    let t38 = t3 * t25;
+    let t39 = t2 * t31;
+    let t40 = p.m2 * p.c2z * p.c2z;
+    let t41 = p.o3z * t2;
+    let t42 = p.m3 * p.c3z * p.c3z;
+    let t43 = p.o4z * t5;
+    let t44 = p.i6yy * t6;
+    let t45 = p.i6xx * t9 * t9;
+    let t46 = p.o6z * p.o6z * p.m6;
+    let t47 = t9 * t9;
+    let t48 = p.i6zz * t9 * t9;
+    let t49 = 1.0 - t47;
+    let t50 = p.i5xx - p.i5yy - p.i6yy + t48 + p.i6xx * t49;
+    let t51 = t7 * t7 * t50;
+    let t52 = 2.0 * t47 - 1.0;
+    let t53 = p.i6xx * t52;
+    let t54 = 1.0 - 2.0 * t47;
+    let t55 = p.i6zz * t54;
+    let t56 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t46 + t51 + t53 + t55;
+    let t57 = t5 * t56;
+    let t58 = p.i6zz - p.i6xx;
+    let t59 = t4 * t6 * t8 * t9 * t58;
+    let t60 = p.o4z * p.o6z * p.m6;
+    let t61 = t57 + 2.0 * t59 + t60;
+    let t62 = t4 * t56;
+    let t63 = p.i6xx - p.i6zz;
+    let t64 = t5 * t6 * t8 * t9 * t63;
+    let t65 = t62 + 2.0 * t64;
+    let t66 = t3 * t65;
+    let t67 = 2.0 * t2 * t61 + 2.0 * t66 + p.o3z * p.o6z * p.m6;
+    let t68 = p.i5yy - p.i5xx + p.i6yy - t48 + p.i6xx * (t47 - 1.0);
+    let t69 = t7 * t7 * t68;
+    let t70 = p.i6xx * t54;
+    let t71 = p.i6zz * t52;
+    let t72 = p.i4xx - p.i4zz + p.i5xx - p.i5zz + t46 + t69 + t70 + t71;
+    let t73 = t5 * t72;
+    let t74 = t4 * t6 * t8 * t9 * t63;
+    let t75 = t73 - t60 + 2.0 * t74;
+    let t76 = t2 * t65;
+    let t77 = t3 * t75 + t76;
+    let t78 = t0 * t67 + 2.0 * t1 * t77;
+    let t79 = -p.m4 - p.m5 - p.m6;
+    let t80 = p.o4z * p.o4z * t79;
+    let t81 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t42 + t46 + t69 + t70
+        + t71 + t80;
+    let t82 = p.m3 * p.c3z;
+    let t83 = p.o4z * t79 - t82;
+    let t84 = p.o4z * p.o6z * p.m6 * t4;
+    let t85 = t6 * t8 * t9 * t58 + t84;
+    let t86 = t3 * t85;
+    let t87 = t2 * t81 + p.o3z * t83 + 2.0 * t86;
+    let t88 = p.m4 + p.m5 + p.m6;
+    let t89 = p.o4z * t88;
+    let t90 = p.o4z * p.o4z * t88;
+    let t91 = p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t42 - t46 + t51 + t53
+        + t55 + t90;
+    let t92 = t2 * t85;
+    let t93 = p.o3z * p.o6z * p.m6 * t4;
+    let t94 = t3 * t91 + 2.0 * t92 + t93;
+    let t95 = t5 * t78 + t0 * t87 + t1 * t94;
+    let t96 = t57 + 2.0 * t59 + p.o6z * p.m6 * (p.o4z + t41);
+    let t97 = p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t40
+        - t42 + t46 + t69 + t70 + t71 + t80 + 2.0 * t5 * t96
+        + p.o3z * (p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6) + 2.0 * t2 * t83);
+    let t98 = p.o6z * p.m6 * (-p.o4z - t41);
+    let t99 = t73 + t98;
+    let t100 = t5 * t5;
+    let t101 = p.i6xx * (1.0 - 2.0 * t100) + p.i6zz * (2.0 * t100 - 1.0);
+    let t102 = t4 * t99 + t6 * t8 * t9 * t101;
+    let t103 = 2.0 * t3 * t95 + t1 * t97 + 2.0 * t0 * t102;
+    let t104 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t42 + t46 + t69
+        + t70 + t71 + t80 + 2.0 * t5 * t61;
+    let t105 = t4 * t72;
+    let t106 = t5 * t6 * t8 * t9 * t58;
+    let t107 = t105 + 2.0 * t106;
+    let t108 = t6 * t8 * t9 * t63 - t84 + t5 * t107;
+    let t109 = t3 * t104 - 2.0 * t93 + 2.0 * t2 * t108;
+    let t110 = t73 + 2.0 * t74 + 2.0 * t98;
+    let t111 = p.m3 + p.m4 + p.m5 + p.m6;
+    let t112 = p.o3y * t111;
+    let t113 = p.m5 + p.m6;
+    let t114 = p.o5y * t113;
+    let t115 = p.o3z * t111;
+    let t116 = t82 + t89;
+    let t117 = p.i6zz * t49;
+    let t118 = t4 * t6 * t50;
+    let t119 = t5 * t8 * t9 * t58;
+    let t120 = t118 + t119;
+    let t121 = -p.o2y - p.o3y - p.o5y;
+    let t122 = p.o6z * p.m6 * t5 * t121;
+    let t123 = p.o4z * (t114 + p.o2y * t88 + p.o3y * t88) + t7 * t120 + t122
+        + p.m3 * p.c3z * (p.o2y + p.o3y);
+    let t124 = t2 * t123;
+    let t125 = t4 * t8 * t9 * t58;
+    let t126 = t5 * t6 * t68 + t125;
+    let t127 = p.o6z * p.m6 * t4 * t121;
+    let t128 = t7 * t126 + t127;
+    let t129 = t3 * t128;
+    let t130 = t124 + t129 + p.o3z * (t112 + t114 + p.o2y * t111) + p.o2y * p.m2 * p.c2z;
+    let t131 = t3 * t123;
+    let t132 = t5 * t6 * t50;
+    let t133 = t132 + t4 * t8 * t9 * t63;
+    let t134 = t7 * t133 + p.o6z * p.m6 * t4 * t22;
+    let t135 = t131 + t2 * t134;
+    let t136 = t0 * t135;
+    let t137 = t124 + t129;
+    let t138 = t2 * t5 * t50;
+    let t139 = t3 * t4 * t50;
+    let t140 = t138 + t139;
+    let t141 = t2 * t4 * t50;
+    let t142 = t141 + t3 * t5 * t68;
+    let t143 = t0 * t140 + t1 * t142;
+    let t144 = t10 + t11;
+    let t145 = t18 + t1 * t144;
+    let t146 = p.i6zz * t145;
+    let t147 = p.i6xx * (t17 + t0 * t15) + t146;
+    let t148 = t6 * t143 + t8 * t9 * t147;
+    let t149 = t3 * t5 * t121;
+    let t150 = t2 * t4 * t22 + t149;
+    let t151 = t2 * t5 * t121;
+    let t152 = t3 * t4 * t121;
+    let t153 = t151 + t152;
+    let t154 = t23 + t24;
+    let t155 = t3 * t154;
+    let t156 = t39 + t155;
+    let t157 = t2 * t154;
+    let t158 = t29 - t30;
+    let t159 = t3 * t158;
+    let t160 = t157 + t159;
+    let t161 = t2 * t158;
+    let t162 = t38 + t161;
+    let t163 = p.i6xx * (t0 * t37 + t1 * t156) + p.i6zz * (t0 * t160 + t1 * t162);
+    let t164 = t20 + t21;
+    let t165 = p.o6z * p.m6 * t5;
+    let t166 = t82 + t89 - t165;
+    let t167 = p.o4z * (t89 - 2.0 * t165);
+    let t168 = t7 * t8 * t9 * t58;
+    let t169 = t0 * t103;
+    let t170 = t1
+        * (2.0 * t3 * (t5 * (2.0 * t0 * t77 - t1 * t67) - t1 * t87 + t0 * t94) + t0 * t97
+            - 2.0 * t1 * t102);
+    let t171 = p.o3z * p.o6z * p.m6 * t3 * t5;
+    let t172 = t1
+        * (2.0 * t2 * t95
+            + 2.0 * t3
+                * (t5 * (t0 * (2.0 * t76 - 2.0 * t3 * t61) + 2.0 * t1 * (t2 * t75 - t66))
+                    + t0 * (2.0 * t92 - t3 * t81) + t1 * (t2 * t91 - 2.0 * t86))
+            + t1 * (-2.0 * t171 - 2.0 * p.o3z * t3 * t83)
+            + 2.0 * p.o3z * p.o6z * p.m6 * t0 * t3 * t4);
+    let t173 = t2 * t109;
+    let t174 = t3 * (t2 * t104 - 2.0 * t3 * t108);
+    let t175 = p.o3z * t3 * t116;
+    let t176 = t62 - 2.0 * t106;
+    let t177 = 2.0 * t74 - t57;
+    let t178 = t105 - 2.0 * t64;
+    let t179 = p.o3z * p.o6z * p.m6 * t5;
+    let t180 = t5 * t176;
+    let t181 = t1
+        * (2.0 * t3
+            * (t4 * t78
+                + t5
+                    * (t0 * (2.0 * t2 * t176 + 2.0 * t3 * t177)
+                        + 2.0 * t1 * (t3 * t178 + t2 * t177))
+                - 2.0 * p.o4z * p.o6z * p.m6 * t0 * t3 * t5
+                + t1 * (-2.0 * p.o4z * p.o6z * p.m6 * t2 * t5 - t179))
+            + t1 * (2.0 * t4 * t96 + 2.0 * t180)
+            + 2.0 * t0
+                * (t4 * t4 * t72 - t5 * t99
+                    + t6 * t8 * t9 * (4.0 * p.i6zz * t4 * t5 - 4.0 * p.i6xx * t4 * t5)));
+    let t182 = t3
+        * (2.0 * t179 + t3 * (2.0 * t180 + 2.0 * t4 * t61)
+            + 2.0 * t2
+                * (p.o4z * p.o6z * p.m6 * t5 + t4 * t107 + t5 * (2.0 * t59 - t73)));
+    let t183 = t4 * t110;
+    let t184 = t5 * t178;
+    let t185 = 2.0 * t5 * t6 * t7 * t50 - 2.0 * t4 * t7 * t8 * t9 * t58;
+    let t186 = 2.0 * t4 * t6 * t7 * t50 - 2.0 * t5 * t7 * t8 * t9 * t63;
+    let t187 = 2.0 * t5 * t6 * t7 * t68 - 2.0 * t4 * t7 * t8 * t9 * t63;
+    let t188 = 2.0 * t6 * t7 * t68 + 2.0 * t5 * t185;
+    let t189 = t1
+        * (2.0 * t3
+            * (t5
+                * (t0 * (2.0 * t2 * t185 + 2.0 * t3 * t186)
+                    + 2.0 * t1 * (t3 * t187 + t2 * t186))
+                + t0 * (2.0 * t2 * t6 * t7 * t68 - 2.0 * t3 * t7 * t8 * t9 * t58)
+                + t1 * (2.0 * t3 * t6 * t7 * t50 - 2.0 * t2 * t7 * t8 * t9 * t58))
+            + t1 * t188
+            + 2.0 * t0 * (2.0 * t4 * t5 * t6 * t7 * t68 - t7 * t8 * t9 * t101));
+    let t190 = t3
+        * (t3 * t188
+            + 2.0 * t2
+                * (t5 * (2.0 * t4 * t6 * t7 * t68 - 2.0 * t5 * t7 * t8 * t9 * t58)
+                    - t7 * t8 * t9 * t63));
+    let t191 = t5 * t187;
+    let t192 = p.i6xx * t8 * t9;
+    let t193 = p.i6zz * t8 * t9;
+    let t194 = 2.0 * t193 - 2.0 * t192;
+    let t195 = 4.0 * t192 - 4.0 * t193 + t7 * t7 * t194;
+    let t196 = t5 * t195 - 2.0 * t4 * t6 * t9 * t9 * t58 + 2.0 * t4 * t6 * t8 * t8 * t58;
+    let t197 = t4 * t195 - 2.0 * t5 * t6 * t9 * t9 * t63 + 2.0 * t5 * t6 * t8 * t8 * t63;
+    let t198 = 2.0 * t192 - 2.0 * t193;
+    let t199 = t7 * t7 * t198;
+    let t200 = 4.0 * t193 - 4.0 * t192 + t199;
+    let t201 = t5 * t200 - 2.0 * t4 * t6 * t9 * t9 * t63 + 2.0 * t4 * t6 * t8 * t8 * t63;
+    let t202 = t6 * t8 * t8 * t58 - t6 * t9 * t9 * t58;
+    let t203 = 4.0 * t193 - 4.0 * t192 + t199 + 2.0 * t5 * t196;
+    let t204 = t1
+        * (2.0 * t3
+            * (t5
+                * (t0 * (2.0 * t2 * t196 + 2.0 * t3 * t197)
+                    + 2.0 * t1 * (t3 * t201 + t2 * t197))
+                + t0 * (t2 * t200 + 2.0 * t3 * t202)
+                + t1 * (t3 * t195 + 2.0 * t2 * t202)) + t1 * t203
+            + 2.0 * t0 * (t4 * t5 * t200 - t6 * t9 * t9 * t101 + t6 * t8 * t8 * t101));
+    let t205 = t3
+        * (t3 * t203
+            + 2.0 * t2
+                * (t6 * t8 * t8 * t63 - t6 * t9 * t9 * t63
+                    + t5
+                        * (t4 * t200 - 2.0 * t5 * t6 * t9 * t9 * t58
+                            + 2.0 * t5 * t6 * t8 * t8 * t58)));
+    let t206 = t5 * t201;
+    let t207 = t1 * t135;
+    let t208 = t1 * (t2 * t128 - t131);
+    let t209 = t0 * (t124 - t3 * t134);
+    let t210 = t127 + t7 * (t125 - t132);
+    let t211 = t1 * (t2 * t210 + t3 * (t7 * (t4 * t6 * t68 - t119) - t122));
+    let t212 = t0
+        * (t3 * t210
+            + t2 * (t7 * (t118 - t5 * t8 * t9 * t63) - p.o6z * p.m6 * t5 * t22));
+    let t213 = t6 * t120 - t4 * t7 * t7 * t50;
+    let t214 = t1 * (t2 * t213 + t3 * (t6 * t126 - t5 * t7 * t7 * t68));
+    let t215 = t0 * (t3 * t213 + t2 * (t6 * t133 - t5 * t7 * t7 * t50));
+    let t216 = t4 * t6 * t194 - t5 * t9 * t9 * t58 + t5 * t8 * t8 * t58;
+    let t217 = t1
+        * (t2 * t7 * t216
+            + t3 * t7 * (t5 * t6 * t198 - t4 * t9 * t9 * t58 + t4 * t8 * t8 * t58));
+    let t218 = t0
+        * (t3 * t7 * t216
+            + t2 * t7 * (t5 * t6 * t194 - t4 * t9 * t9 * t63 + t4 * t8 * t8 * t63));
+    let t219 = t0 * t137;
+    let t220 = t0 * t144;
+    let t221 = t220 - t21;
+    let t222 = p.i6zz * t221;
+    let t223 = t7
+        * (t6 * (t0 * t142 - t1 * t140) + t8 * t9 * (p.i6xx * (t20 - t19) + t222));
+    let t224 = p.o6z * p.m6 * (t0 * t153 - t1 * t150);
+    let t225 = t0 * (t141 - t3 * t5 * t50);
+    let t226 = t19 + t220;
+    let t227 = p.i6zz * t226;
+    let t228 = t8 * t9 * (p.i6xx * t164 + t227);
+    let t229 = t7 * (t6 * (t225 + t1 * (t2 * t5 * t68 - t139)) + t228);
+    let t230 = t1 * (t2 * t4 * t121 - t149);
+    let t231 = p.o6z * p.m6 * (t0 * (t151 - t3 * t4 * t22) + t230);
+    let t232 = t6 * t148;
+    let t233 = t7 * t7 * t143;
+    let t234 = t7
+        * (t6
+            * (t0 * (t2 * t5 * t194 + t3 * t4 * t194)
+                + t1 * (t2 * t4 * t194 + t3 * t5 * t198)) - t9 * t9 * t147
+            + t8 * t8 * t147);
+    let t235 = t1 * t37;
+    let t236 = t0 * t156;
+    let t237 = t1 * t160;
+    let t238 = t0 * t162;
+    let t239 = t9 * (p.i6xx * (t236 - t235) + p.i6zz * (t238 - t237));
+    let t240 = p.i5zz * t221;
+    let t241 = t9
+        * (p.i6xx * (t0 * (t39 - t38) + t1 * (t157 - t36))
+            + p.i6zz * (t0 * (t161 - t155) + t1 * (t35 - t159)));
+    let t242 = p.i5zz * t226;
+    let t243 = t9 * (p.i6xx * (t236 + t237) + p.i6zz * (t235 + t238));
+    let t244 = t2 * t5 * t7 * t8;
+    let t245 = t3 * t4 * t7 * t8;
+    let t246 = t2 * t4 * t7 * t8;
+    let t247 = t3 * t5 * t7 * t8;
+    let t248 = t8 * t163;
+    let t249 = t26 - t27;
+    let t250 = t32 + t33;
+    let t251 = t9
+        * (p.i6xx * (t0 * (t2 * t249 + t3 * t250) + t1 * (t3 * t28 + t2 * t250))
+            + p.i6zz * (t0 * (t2 * t28 + t3 * t34) + t1 * (t2 * t34 + t3 * t249)));
+    let t252 = p.i6yy * t7 * (t18 - t17);
+    let t253 = p.i6yy * t7 * t145;
+    let t254 = p.i6yy * t6 * t164;
+    let t255 = p.o6z * p.m6 * t2 * t4;
+    let t256 = -2.0 * t3 * t166 - 2.0 * t255;
+    let t257 = p.o3z * (2.0 * p.o6z * p.m6 * t3 * t5 - 2.0 * t255);
+    let t258 = t7 * t9 * t9 * t58;
+    let t259 = t7 * t8 * t8 * t58;
+    let t260 = p.i6yy * t7;
+    let t261 = 0.5 * t169 + 0.5 * t170;
+    let t262 = t171 + 0.5 * t172 + 0.5 * t173 + 0.5 * t174 - t175;
+    let t263 = 0.5 * t181 + 0.5 * t182 + 0.5 * t183 + 0.5 * t184;
+    let t264 = 0.5 * t189 + 0.5 * t190 + 0.5 * t191;
+    let t265 = t192 - t193 + 0.5 * t204 + 0.5 * t205 + 0.5 * t206;
+    let t266 = dq2 * t261 + dq3 * t262 + dq4 * t263 + dq5 * t264 + dq6 * t265;
+    let t267 = 0.5 * t208 - 0.5 * t207 + 0.5 * t209 + 0.5 * t219;
+    let t268 = 0.5 * t211 + 0.5 * t212 + 0.5 * t223 + 0.5 * t224;
+    let t269 = 0.5 * t214 + 0.5 * t215 + 0.5 * t222 + 0.5 * t239 + 0.5 * t240;
+    let t270 = 0.5 * t217 + 0.5 * t218 + 0.5 * t252;
+    let t271 = dq1 * t261 + dq2 * (t0 * t130 - t207) + dq3 * t267 + dq4 * t268
+        + dq5 * t269 + dq6 * t270;
+    let t272 = 0.5 * t211 + 0.5 * t212 + 0.5 * t229 + 0.5 * t231;
+    let t273 = 0.5 * t214 + 0.5 * t215 + 0.5 * t227 + 0.5 * t241 + 0.5 * t242;
+    let t274 = 0.5 * t217 + 0.5 * t218 + 0.5 * t253;
+    let t275 = dq1 * t262 + dq2 * t267 + dq3 * (t208 + t209) + dq4 * t272 + dq5 * t273
+        + dq6 * t274;
+    let t276 = 0.5 * t227 + 0.5 * t232 - 0.5 * t233 + 0.5 * t242 + 0.5 * t243;
+    let t277 = 0.5 * t234 + 0.5 * t253;
+    let t278 = dq1 * t263 + dq2 * t268 + dq3 * t272
         + dq4
-            * (t339 + t340 + t341 + t342 + t343
-                + p.m6
-                    * (p.o6z * t6 * t8 * t303 - p.o6z * t7 * t305
-                        + p.o6z * t6 * t9 * t306)) + dq5 * t495 + dq6 * t496;
-    let t498 = 0.5 * t432 - 0.5 * t429 - 0.5 * t430 - 0.5 * t431 - 0.5 * t437
-        - 0.5 * t438 - 0.5 * t439 + 0.5 * t440;
-    let t499 = dq1 * t483 + dq2 * t488 + dq3 * t492 + dq4 * t495
-        + dq5 * (p.i6zz * t8 * t316 - p.i6xx * t9 * t320) + dq6 * t498;
-    let t500 = dq1 * t484 + dq2 * t489 + dq3 * t493 + dq4 * t496 + dq5 * t498;
-    let t501 = 0.5 * t344 + 0.5 * t346 + 0.5 * t349 + 0.5 * t363 - 0.5 * t405
-        - 0.5 * t407 - 0.5 * t408 - 0.5 * t409;
-    let t502 = 0.5 * t364 + 0.5 * t367 + 0.5 * t376 - 0.5 * t422;
-    let t503 = 0.5 * t378 + 0.5 * t379 + 0.5 * t380 - 0.5 * t381 + 0.5 * t382
-        + 0.5 * t389 + 0.5 * t390 + 0.5 * t391 - 0.5 * t392 + 0.5 * t393 + 0.5 * t394
-        + 0.5 * t395 - 0.5 * t426 + 0.5 * t427 - 0.5 * t428;
-    let t504 = 0.5 * t400 - 0.5 * t401 + 0.5 * t402 + 0.5 * t403 + 0.5 * t404
-        - 0.5 * t433 - 0.5 * t434 + 0.5 * t435 - 0.5 * t436;
-    let t505 = dq1
-        * (t208 + t209 - t210 - 0.5 * t216 - t217 - t218 - 0.5 * t222 - t223 - t224
-            - 0.5 * t243 - t244 - t245 - t246 - 0.5 * t268 - t269 - t270 - t271)
-        + dq3 * t501 + dq4 * t502 + dq5 * t503 + dq6 * t504;
-    let t506 = 0.5 * t441 + 0.5 * t443 + 0.5 * t444 + 0.5 * t445;
-    let t507 = 0.5 * t447 + 0.5 * t448 + 0.5 * t449;
-    let t508 = 0.5 * t450 + t451 - t452 + 0.5 * t453 + t454 - t455 + t456;
-    let t509 = 0.5 * t457 - t458 + t459;
-    let t510 = dq3 * t506 + dq4 * t507 + dq5 * t508 + dq6 * t509;
-    let t511 = 0.5 * t462 + 0.5 * t463 + 0.5 * t464 + 0.5 * t468;
-    let t512 = t451 - t452 + t454 - t455 + t456 + 0.5 * t465 + 0.5 * t466;
-    let t513 = dq5 * t512;
-    let t514 = t459 - t458 + 0.5 * t467;
-    let t515 = dq6 * t514;
-    let t516 = dq1 * t501 + dq2 * t506
+            * (t7 * (t228 + t6 * (t225 + t1 * (t3 * t4 * t68 - t138)))
+                + p.o6z * p.m6 * (t230 + t0 * (t152 - t2 * t5 * t22))) + dq5 * t276
+        + dq6 * t277;
+    let t279 = 0.5 * t248 + 0.5 * t251 + 0.5 * t254;
+    let t280 = dq1 * t264 + dq2 * t269 + dq3 * t273 + dq4 * t276
+        + dq5 * t9
+            * (p.i6xx * (t0 * (t244 + t245) + t1 * (t246 - t247))
+                + p.i6zz * (t0 * (-t244 - t245) + t1 * (t247 - t246))) + dq6 * t279;
+    let t281 = dq1 * t265 + dq2 * t270 + dq3 * t274 + dq4 * t277 + dq5 * t279;
+    let t282 = 0.5 * t207 + 0.5 * t208 + 0.5 * t209 - 0.5 * t219;
+    let t283 = 0.5 * t211 + 0.5 * t212 - 0.5 * t223 - 0.5 * t224;
+    let t284 = 0.5 * t214 + 0.5 * t215 - 0.5 * t222 - 0.5 * t239 - 0.5 * t240;
+    let t285 = 0.5 * t217 + 0.5 * t218 - 0.5 * t252;
+    let t286 = dq1 * (-0.5 * t169 - 0.5 * t170) + dq3 * t282 + dq4 * t283 + dq5 * t284
+        + dq6 * t285;
+    let t287 = 0.5 * t257 - t84;
+    let t288 = dq5 * t6 * t7 * t50;
+    let t289 = dq6 * t7 * t7 * t194;
+    let t290 = 0.5 * dq3 * p.o3z * t256 + dq4 * t287 + t288 + 0.5 * t289;
+    let t291 = dq2 * p.o3z * t256;
+    let t292 = p.o3z * p.o6z * p.m6 * t16 - t84;
+    let t293 = t288 + 0.5 * t289 + dq1 * t282 + 0.5 * t291
         + dq3
-            * (p.m4 * (t460 - p.o4z * t5 * t275) - p.o3z * p.m3 * p.c3z * t3
-                + p.m5 * (t460 - p.o4z * t5 * t6 * t347 + p.o4z * t5 * t7 * t348)
-                + p.m6 * (t182 * t357 + t183 * t361 + t187 * t362)) + dq4 * t511 + t513
-        + t515;
-    let t517 = t451 - t452 + t454 - t455 + t456 + 0.5 * t469;
-    let t518 = dq5 * t517;
-    let t519 = t459 - t458 + 0.5 * t470;
-    let t520 = dq6 * t519;
-    let t521 = dq1 * t502 + dq2 * t507 + dq3 * t511
-        + dq4 * p.m6
-            * (p.o6z * t6 * t8 * t372 - p.o6z * t7 * t374 + p.o6z * t6 * t9 * t375)
-        + t518 + t520;
-    let t522 = dq5 * (p.i6zz * t6 * t8 * t9 - p.i6xx * t6 * t8 * t9);
-    let t523 = 0.5 * t471 - 0.5 * t472 - 0.5 * t473 + 0.5 * t474 - 0.5 * t475;
-    let t524 = dq6 * t523;
-    let t525 = dq1 * t503 + dq2 * t508 + dq3 * t512 + dq4 * t517 + t522 + t524;
-    let t526 = dq5 * t523;
-    let t527 = dq1 * t504 + dq2 * t509 + dq3 * t514 + dq4 * t519 + t526;
-    let t528 = 0.5 * t405 - 0.5 * t344 - 0.5 * t346 - 0.5 * t349 - 0.5 * t363
-        + 0.5 * t407 + 0.5 * t408 + 0.5 * t409;
-    let t529 = 0.5 * t410 + 0.5 * t411 + 0.5 * t414 - 0.5 * t423;
-    let t530 = 0.5 * t379 + 0.5 * t380 - 0.5 * t381 + 0.5 * t382 + 0.5 * t390
-        + 0.5 * t391 - 0.5 * t392 + 0.5 * t393 + 0.5 * t394 + 0.5 * t395 + 0.5 * t415
-        + 0.5 * t419 - 0.5 * t426 + 0.5 * t427 - 0.5 * t428;
-    let t531 = 0.5 * t402 - 0.5 * t401 + 0.5 * t403 + 0.5 * t404 + 0.5 * t421
-        - 0.5 * t433 - 0.5 * t434 + 0.5 * t435 - 0.5 * t436;
-    let t532 = dq1
-        * (-t217 - t218 - t223 - t224 - t244 - t245 - t246 - t269 - t270 - t271
-            - 0.5 * t272 - 0.5 * t274 - 0.5 * t282 - 0.5 * t291) + dq2 * t528
-        + dq4 * t529 + dq5 * t530 + dq6 * t531;
-    let t533 = 0.5 * t462 + 0.5 * t463 + 0.5 * t464 - 0.5 * t468;
-    let t534 = t513 + t515 + dq1 * t528
-        + dq2 * (-0.5 * t441 - 0.5 * t443 - 0.5 * t444 - 0.5 * t445) + dq4 * t533;
-    let t535 = dq4 * p.o4z * p.o6z * p.m6 * t4;
-    let t536 = t451 - t452 - t455 + t456 + t476 - t477;
-    let t537 = dq5 * t536;
-    let t538 = t459 - t458;
-    let t539 = dq6 * t538;
-    let t540 = t537 - t535 + t539;
-    let t541 = dq3 * p.o4z * p.o6z * p.m6 * t4;
-    let t542 = t537 - t535 + t539 + dq1 * t529 + dq2 * t533 - t541;
-    let t543 = dq3 * t536;
-    let t544 = dq4 * t536;
-    let t545 = t522 + t524 + dq1 * t530 + dq2 * t512 + t543 + t544;
-    let t546 = dq3 * t538;
-    let t547 = dq4 * t538;
-    let t548 = t526 + dq1 * t531 + dq2 * t514 + t546 + t547;
-    let t549 = 0.5 * t422 - 0.5 * t364 - 0.5 * t367 - 0.5 * t376;
-    let t550 = 0.5 * t423 - 0.5 * t410 - 0.5 * t411 - 0.5 * t414;
-    let t551 = 0.5 * t379 + 0.5 * t380 - 0.5 * t381 + 0.5 * t382 + 0.5 * t390
-        + 0.5 * t391 - 0.5 * t392 + 0.5 * t393 + 0.5 * t394 + 0.5 * t395 + 0.5 * t424
-        - 0.5 * t426 + 0.5 * t427 - 0.5 * t428;
-    let t552 = 0.5 * t402 - 0.5 * t401 + 0.5 * t403 + 0.5 * t404 + 0.5 * t425
-        - 0.5 * t433 - 0.5 * t434 + 0.5 * t435 - 0.5 * t436;
-    let t553 = dq1
-        * (-t223 - t224 - t244 - t245 - t246 - t269 - t270 - t271 - 0.5 * t292
-            - 0.5 * t298 - 0.5 * t307) + dq2 * t549 + dq3 * t550 + dq5 * t551
-        + dq6 * t552;
-    let t554 = 0.5 * t468 - 0.5 * t462 - 0.5 * t463 - 0.5 * t464;
-    let t555 = t518 + t520 + dq1 * t549 + dq2 * (-0.5 * t447 - 0.5 * t448 - 0.5 * t449)
-        + dq3 * t554;
-    let t556 = t537 + t539 + t541 + dq1 * t550 + dq2 * t554;
-    let t557 = t537 + t539;
-    let t558 = t522 + t524 + t543 + t544 + dq1 * t551 + dq2 * t517;
-    let t559 = t526 + t546 + t547 + dq1 * t552 + dq2 * t519;
-    let t560 = 0.5 * t381 - 0.5 * t378 - 0.5 * t379 - 0.5 * t380 - 0.5 * t382
-        - 0.5 * t389 - 0.5 * t390 - 0.5 * t391 + 0.5 * t392 - 0.5 * t393 - 0.5 * t394
-        - 0.5 * t395 + 0.5 * t426 - 0.5 * t427 + 0.5 * t428;
-    let t561 = 0.5 * t381 - 0.5 * t379 - 0.5 * t380 - 0.5 * t382 - 0.5 * t390
-        - 0.5 * t391 + 0.5 * t392 - 0.5 * t393 - 0.5 * t394 - 0.5 * t395 - 0.5 * t415
-        - 0.5 * t419 + 0.5 * t426 - 0.5 * t427 + 0.5 * t428;
-    let t562 = 0.5 * t381 - 0.5 * t379 - 0.5 * t380 - 0.5 * t382 - 0.5 * t390
-        - 0.5 * t391 + 0.5 * t392 - 0.5 * t393 - 0.5 * t394 - 0.5 * t395 - 0.5 * t424
-        + 0.5 * t426 - 0.5 * t427 + 0.5 * t428;
-    let t563 = 0.5 * t432 - 0.5 * t429 - 0.5 * t430 - 0.5 * t431 + 0.5 * t437
-        + 0.5 * t438 + 0.5 * t439 - 0.5 * t440;
-    let t564 = dq1 * (-0.5 * t313 - t314 - t315 - 0.5 * t324 - t325 - t326 - t327)
-        + dq2 * t560 + dq3 * t561 + dq4 * t562 + dq6 * t563;
-    let t565 = t452 - t451 - t454 + t455 - t456 - 0.5 * t465 - 0.5 * t466;
-    let t566 = t452 - t451 - t454 + t455 - t456 - 0.5 * t469;
-    let t567 = 0.5 * t471 - 0.5 * t472 - 0.5 * t473 + 0.5 * t474 + 0.5 * t475;
-    let t568 = dq6 * t567;
-    let t569 = dq1 * t560
-        + dq2 * (t452 - 0.5 * t450 - t451 - 0.5 * t453 - t454 + t455 - t456) + dq3 * t565
-        + dq4 * t566 + t568;
-    let t570 = t452 - t451 + t455 - t456 - t476 + t477;
-    let t571 = dq3 * t570;
-    let t572 = dq4 * t570;
-    let t573 = t568 + dq1 * t561 + dq2 * t565 + t571 + t572;
-    let t574 = t568 + t571 + t572 + dq1 * t562 + dq2 * t566;
-    let t575 = t478 - t479;
-    let t576 = dq1 * t563 + dq2 * t567 + dq3 * t567 + dq4 * t567 + dq5 * t575;
-    let t577 = 0.5 * t401 - 0.5 * t400 - 0.5 * t402 - 0.5 * t403 - 0.5 * t404
-        + 0.5 * t433 + 0.5 * t434 - 0.5 * t435 + 0.5 * t436;
-    let t578 = 0.5 * t401 - 0.5 * t402 - 0.5 * t403 - 0.5 * t404 - 0.5 * t421
-        + 0.5 * t433 + 0.5 * t434 - 0.5 * t435 + 0.5 * t436;
-    let t579 = 0.5 * t401 - 0.5 * t402 - 0.5 * t403 - 0.5 * t404 - 0.5 * t425
-        + 0.5 * t433 + 0.5 * t434 - 0.5 * t435 + 0.5 * t436;
-    let t580 = 0.5 * t429 + 0.5 * t430 + 0.5 * t431 - 0.5 * t432 - 0.5 * t437
-        - 0.5 * t438 - 0.5 * t439 + 0.5 * t440;
-    let t581 = dq1 * (-0.5 * t333 - t334 - t335) + dq2 * t577 + dq3 * t578 + dq4 * t579
-        + dq5 * t580;
-    let t582 = t458 - t459 - 0.5 * t467;
-    let t583 = t458 - t459 - 0.5 * t470;
-    let t584 = 0.5 * t472 - 0.5 * t471 + 0.5 * t473 - 0.5 * t474 - 0.5 * t475;
-    let t585 = dq5 * t584;
-    let t586 = dq1 * t577 + dq2 * (t458 - 0.5 * t457 - t459) + dq3 * t582 + dq4 * t583
-        + t585;
-    let t587 = t458 - t459;
-    let t588 = dq3 * t587;
-    let t589 = dq4 * t587;
-    let t590 = t585 + dq1 * t578 + dq2 * t582 + t588 + t589;
-    let t591 = t585 + t588 + t589 + dq1 * t579 + dq2 * t583;
-    let t592 = dq1 * t580 + dq2 * t584 + dq3 * t584 + dq4 * t584 + dq5 * (t479 - t478);
-    let t593 = p.i1zz
-        + p.m2
-            * (p.o2y * p.o2y * t1 * t1 + p.c2z * p.c2z * t0 * t0
-                + p.o2y * p.o2y * t0 * t0) + p.i2xx * t0 * t0 + p.i2zz * t1 * t1
-        + p.m3 * (t109 * t109 + t110 * t110 + t115 * t115) + p.i3xx * t14 * t14
-        + p.i3zz * t12 * t12 + p.m4 * (t123 * t123 + t25 * t25 + t132 * t132)
-        + p.i4xx * t26 * t26 + p.i4zz * t22 * t22
-        + p.m5 * (t142 * t142 + t143 * t143 + t144 * t144) + p.i5xx * t46 * t46
-        + p.i5yy * t47 * t47 + p.i5zz * t22 * t22
-        + p.m6 * (t168 * t168 + t169 * t169 + t172 * t172) + p.i6xx * t93 * t93
-        + p.i6yy * t47 * t47 + p.i6zz * t102 * t102;
-    let t594 = 1.0 / t593;
-    let t595 = p.i2yy + p.i3yy + p.i4yy + p.m2 * p.c2z * p.c2z
-        + p.m3 * (t108 * t108 + p.o3z * p.o3z * t3 * t3) + p.m4 * (t122 * t122 + t134)
-        + p.m5 * (t134 + t155 * t155 + t159 * t159) + t162 + t163
-        + p.m6 * (t177 * t177 + t178 * t178 + t181 * t181) + t192 + t193 + t194
-        - t197 * t197 * t593 * t594 * t594;
-    let t596 = 1.0 / t595;
-    let t597 = p.i3yy + p.i4yy + p.m3 * p.c3z * t108 + p.m4 * (t135 - p.o4z * t5 * t122)
-        + t162 + t163 + p.m5 * (t135 - p.o4z * t5 * t6 * t155 + p.o4z * t5 * t7 * t159)
-        + t192 + t193 + t194 + p.m6 * (t177 * t182 + t178 * t183 + t181 * t187)
-        - t197 * t198 * t593 * t594 * t594;
-    let t598 = p.i4yy + t162 + t163 + t192 + t193 + t194
-        + p.m6 * (p.o6z * t6 * t8 * t177 - p.o6z * t7 * t178 + p.o6z * t6 * t9 * t181)
-        - t197 * t199 * t593 * t594 * t594;
-    let t599 = t196 - t195 - t197 * t200 * t593 * t594 * t594;
-    let t600 = t188 - t197 * t201 * t593 * t594 * t594;
-    let t601 = p.i3yy + p.i4yy + p.i5yy + p.i6yy + p.m3 * p.c3z * p.c3z + t162 + t194
-        - 2.0 * t202 + p.o4z * p.o4z * p.m4 + p.o4z * p.o4z * p.m5 + p.o4z * p.o4z * p.m6
-        - t203 + t204 + t205 - t206 - t207 - t198 * t198 * t593 * t594 * t594
-        - t595 * t596 * t596 * t597 * t597;
-    let t602 = 1.0 / t601;
-    let t603 = p.i4yy + p.i5yy + p.i6yy + t162 + t194 - t202 - t203 + t204 + t205 - t206
-        - t207 - t198 * t199 * t593 * t594 * t594 - t595 * t596 * t596 * t597 * t598;
-    let t604 = t196 - t195 - t198 * t200 * t593 * t594 * t594
-        - t595 * t596 * t596 * t597 * t599;
-    let t605 = t188 - t198 * t201 * t593 * t594 * t594
-        - t595 * t596 * t596 * t597 * t600;
-    let t606 = p.i4yy + p.i5yy + p.i6yy + t162 + t194 - t203 + t204 + t205 - t206 - t207
-        - t199 * t199 * t593 * t594 * t594 - t595 * t596 * t596 * t598 * t598
-        - t601 * t602 * t602 * t603 * t603;
-    let t607 = 1.0 / t606;
-    let t608 = t196 - t195 - t199 * t200 * t593 * t594 * t594
-        - t595 * t596 * t596 * t598 * t599 - t601 * t602 * t602 * t603 * t604;
-    let t609 = t188 - t199 * t201 * t593 * t594 * t594 - t595 * t596 * t596 * t598 * t600
-        - t601 * t602 * t602 * t603 * t605;
-    let t610 = p.i5zz + p.i6zz + p.i6xx * t9 * t9 - p.i6zz * t9 * t9
-        - t200 * t200 * t593 * t594 * t594 - t595 * t596 * t596 * t599 * t599
-        - t601 * t602 * t602 * t604 * t604 - t606 * t607 * t607 * t608 * t608;
-    let t611 = 1.0 / t610;
-    let t612 = -t200 * t201 * t593 * t594 * t594 - t595 * t596 * t596 * t599 * t600
-        - t601 * t602 * t602 * t604 * t605 - t606 * t607 * t607 * t608 * t609;
-    let t613 = 1.0
-        / (p.i6yy - t201 * t201 * t593 * t594 * t594 - t595 * t596 * t596 * t600 * t600
-            - t601 * t602 * t602 * t605 * t605 - t606 * t607 * t607 * t609 * t609
-            - t610 * t611 * t611 * t612 * t612);
-    let t614 = -t197 * t594;
-    let t615 = -t198 * t594 - t596 * t597 * t614;
-    let t616 = -t596 * t597;
-    let t617 = -t199 * t594 - t596 * t598 * t614 - t602 * t603 * t615;
-    let t618 = -t596 * t598 - t602 * t603 * t616;
-    let t619 = -t602 * t603;
-    let t620 = -t200 * t594 - t596 * t599 * t614 - t602 * t604 * t615
-        - t607 * t608 * t617;
-    let t621 = -t596 * t599 - t602 * t604 * t616 - t607 * t608 * t618;
-    let t622 = -t602 * t604 - t607 * t608 * t619;
-    let t623 = -t607 * t608;
-    let t624 = -t201 * t594 - t596 * t600 * t614 - t602 * t605 * t615
-        - t607 * t609 * t617 - t611 * t612 * t620;
-    let t625 = -t596 * t600 - t602 * t605 * t616 - t607 * t609 * t618
-        - t611 * t612 * t621;
-    let t626 = -t602 * t605 - t607 * t609 * t619 - t611 * t612 * t622;
-    let t627 = -t607 * t609 - t611 * t612 * t623;
-    let t628 = -t611 * t612;
-    let t629 = t594 + t596 * t614 * t614 + t602 * t615 * t615 + t607 * t617 * t617
-        + t611 * t620 * t620 + t613 * t624 * t624;
-    let t630 = t596 * t614 + t602 * t615 * t616 + t607 * t617 * t618 + t611 * t620 * t621
-        + t613 * t624 * t625;
-    let t631 = t602 * t615 + t607 * t617 * t619 + t611 * t620 * t622
-        + t613 * t624 * t626;
-    let t632 = t607 * t617 + t611 * t620 * t623 + t613 * t624 * t627;
-    let t633 = t611 * t620 + t613 * t624 * t628;
-    let t634 = t613 * t624;
-    let t635 = t596 + t602 * t616 * t616 + t607 * t618 * t618 + t611 * t621 * t621
-        + t613 * t625 * t625;
-    let t636 = t602 * t616 + t607 * t618 * t619 + t611 * t621 * t622
-        + t613 * t625 * t626;
-    let t637 = t607 * t618 + t611 * t621 * t623 + t613 * t625 * t627;
-    let t638 = t611 * t621 + t613 * t625 * t628;
-    let t639 = t613 * t625;
-    let t640 = t602 + t607 * t619 * t619 + t611 * t622 * t622 + t613 * t626 * t626;
-    let t641 = t607 * t619 + t611 * t622 * t623 + t613 * t626 * t627;
-    let t642 = t611 * t622 + t613 * t626 * t628;
-    let t643 = t613 * t626;
-    let t644 = t607 + t611 * t623 * t623 + t613 * t627 * t627;
-    let t645 = t611 * t623 + t613 * t627 * t628;
-    let t646 = t613 * t627;
-    let t647 = t611 + t613 * t628 * t628;
-    let t648 = t613 * t628;
-    let t649 = 1.0 / p.r_weight[0];
-    let t650 = 1.0 / p.r_weight[1];
-    let t651 = 1.0 / p.r_weight[2];
-    let t652 = 1.0 / p.r_weight[3];
-    let t653 = 1.0 / p.r_weight[4];
-    let t654 = 1.0 / p.r_weight[5];
-    let t655 = -t485 * t629 - t505 * t630 - t532 * t631 - t553 * t632 - t564 * t633
-        - t581 * t634;
-    let t656 = -t490 * t629 - t510 * t630 - t534 * t631 - t555 * t632 - t569 * t633
-        - t586 * t634;
-    let t657 = -t494 * t629 - t516 * t630 - t540 * t631 - t556 * t632 - t573 * t633
-        - t590 * t634;
-    let t658 = -t497 * t629 - t521 * t630 - t542 * t631 - t557 * t632 - t574 * t633
-        - t591 * t634;
-    let t659 = -t499 * t629 - t525 * t630 - t545 * t631 - t558 * t632 - dq6 * t575 * t633
-        - t592 * t634;
-    let t660 = -t500 * t629 - t527 * t630 - t548 * t631 - t559 * t632 - t576 * t633;
-    let t661 = -t485 * t630 - t505 * t635 - t532 * t636 - t553 * t637 - t564 * t638
-        - t581 * t639;
-    let t662 = -t490 * t630 - t510 * t635 - t534 * t636 - t555 * t637 - t569 * t638
-        - t586 * t639;
-    let t663 = -t494 * t630 - t516 * t635 - t540 * t636 - t556 * t637 - t573 * t638
-        - t590 * t639;
-    let t664 = -t497 * t630 - t521 * t635 - t542 * t636 - t557 * t637 - t574 * t638
-        - t591 * t639;
-    let t665 = -t499 * t630 - t525 * t635 - t545 * t636 - t558 * t637 - dq6 * t575 * t638
-        - t592 * t639;
-    let t666 = -t500 * t630 - t527 * t635 - t548 * t636 - t559 * t637 - t576 * t638;
-    let t667 = -t485 * t631 - t505 * t636 - t532 * t640 - t553 * t641 - t564 * t642
-        - t581 * t643;
-    let t668 = -t490 * t631 - t510 * t636 - t534 * t640 - t555 * t641 - t569 * t642
-        - t586 * t643;
-    let t669 = -t494 * t631 - t516 * t636 - t540 * t640 - t556 * t641 - t573 * t642
-        - t590 * t643;
-    let t670 = -t497 * t631 - t521 * t636 - t542 * t640 - t557 * t641 - t574 * t642
-        - t591 * t643;
-    let t671 = -t499 * t631 - t525 * t636 - t545 * t640 - t558 * t641 - dq6 * t575 * t642
-        - t592 * t643;
-    let t672 = -t500 * t631 - t527 * t636 - t548 * t640 - t559 * t641 - t576 * t642;
-    let t673 = -t485 * t632 - t505 * t637 - t532 * t641 - t553 * t644 - t564 * t645
-        - t581 * t646;
-    let t674 = -t490 * t632 - t510 * t637 - t534 * t641 - t555 * t644 - t569 * t645
-        - t586 * t646;
-    let t675 = -t494 * t632 - t516 * t637 - t540 * t641 - t556 * t644 - t573 * t645
-        - t590 * t646;
-    let t676 = -t497 * t632 - t521 * t637 - t542 * t641 - t557 * t644 - t574 * t645
-        - t591 * t646;
-    let t677 = -t499 * t632 - t525 * t637 - t545 * t641 - t558 * t644 - dq6 * t575 * t645
-        - t592 * t646;
-    let t678 = -t500 * t632 - t527 * t637 - t548 * t641 - t559 * t644 - t576 * t645;
-    let t679 = -t485 * t633 - t505 * t638 - t532 * t642 - t553 * t645 - t564 * t647
-        - t581 * t648;
-    let t680 = -t490 * t633 - t510 * t638 - t534 * t642 - t555 * t645 - t569 * t647
-        - t586 * t648;
-    let t681 = -t494 * t633 - t516 * t638 - t540 * t642 - t556 * t645 - t573 * t647
-        - t590 * t648;
-    let t682 = -t497 * t633 - t521 * t638 - t542 * t642 - t557 * t645 - t574 * t647
-        - t591 * t648;
-    let t683 = -t499 * t633 - t525 * t638 - t545 * t642 - t558 * t645 - dq6 * t575 * t647
-        - t592 * t648;
-    let t684 = -t500 * t633 - t527 * t638 - t548 * t642 - t559 * t645 - t576 * t647;
-    let t685 = -t485 * t634 - t505 * t639 - t532 * t643 - t553 * t646 - t564 * t648
-        - t581 * t613;
-    let t686 = -t490 * t634 - t510 * t639 - t534 * t643 - t555 * t646 - t569 * t648
-        - t586 * t613;
-    let t687 = -t494 * t634 - t516 * t639 - t540 * t643 - t556 * t646 - t573 * t648
-        - t590 * t613;
-    let t688 = -t497 * t634 - t521 * t639 - t542 * t643 - t557 * t646 - t574 * t648
-        - t591 * t613;
-    let t689 = -t499 * t634 - t525 * t639 - t545 * t643 - t558 * t646 - dq6 * t575 * t648
-        - t592 * t613;
-    let t690 = -t500 * t634 - t527 * t639 - t548 * t643 - t559 * t646 - t576 * t648;
-    let t691 = t629 * t629 * t649 + t630 * t630 * t650 + t631 * t631 * t651
-        + t632 * t632 * t652 + t633 * t633 * t653 + t634 * t634 * t654;
-    let t692 = t629 * t630 * t649 + t630 * t635 * t650 + t631 * t636 * t651
-        + t632 * t637 * t652 + t633 * t638 * t653 + t634 * t639 * t654;
-    let t693 = t629 * t631 * t649 + t630 * t636 * t650 + t631 * t640 * t651
-        + t632 * t641 * t652 + t633 * t642 * t653 + t634 * t643 * t654;
-    let t694 = t629 * t632 * t649 + t630 * t637 * t650 + t631 * t641 * t651
-        + t632 * t644 * t652 + t633 * t645 * t653 + t634 * t646 * t654;
-    let t695 = t629 * t633 * t649 + t630 * t638 * t650 + t631 * t642 * t651
-        + t632 * t645 * t652 + t633 * t647 * t653 + t634 * t648 * t654;
-    let t696 = t629 * t634 * t649 + t630 * t639 * t650 + t631 * t643 * t651
-        + t632 * t646 * t652 + t633 * t648 * t653 + t613 * t634 * t654;
-    let t697 = t630 * t630 * t649 + t635 * t635 * t650 + t636 * t636 * t651
-        + t637 * t637 * t652 + t638 * t638 * t653 + t639 * t639 * t654;
-    let t698 = t630 * t631 * t649 + t635 * t636 * t650 + t636 * t640 * t651
-        + t637 * t641 * t652 + t638 * t642 * t653 + t639 * t643 * t654;
-    let t699 = t630 * t632 * t649 + t635 * t637 * t650 + t636 * t641 * t651
-        + t637 * t644 * t652 + t638 * t645 * t653 + t639 * t646 * t654;
-    let t700 = t630 * t633 * t649 + t635 * t638 * t650 + t636 * t642 * t651
-        + t637 * t645 * t652 + t638 * t647 * t653 + t639 * t648 * t654;
-    let t701 = t630 * t634 * t649 + t635 * t639 * t650 + t636 * t643 * t651
-        + t637 * t646 * t652 + t638 * t648 * t653 + t613 * t639 * t654;
-    let t702 = t631 * t631 * t649 + t636 * t636 * t650 + t640 * t640 * t651
-        + t641 * t641 * t652 + t642 * t642 * t653 + t643 * t643 * t654;
-    let t703 = t631 * t632 * t649 + t636 * t637 * t650 + t640 * t641 * t651
-        + t641 * t644 * t652 + t642 * t645 * t653 + t643 * t646 * t654;
-    let t704 = t631 * t633 * t649 + t636 * t638 * t650 + t640 * t642 * t651
-        + t641 * t645 * t652 + t642 * t647 * t653 + t643 * t648 * t654;
-    let t705 = t631 * t634 * t649 + t636 * t639 * t650 + t640 * t643 * t651
-        + t641 * t646 * t652 + t642 * t648 * t653 + t613 * t643 * t654;
-    let t706 = t632 * t632 * t649 + t637 * t637 * t650 + t641 * t641 * t651
-        + t644 * t644 * t652 + t645 * t645 * t653 + t646 * t646 * t654;
-    let t707 = t632 * t633 * t649 + t637 * t638 * t650 + t641 * t642 * t651
-        + t644 * t645 * t652 + t645 * t647 * t653 + t646 * t648 * t654;
-    let t708 = t632 * t634 * t649 + t637 * t639 * t650 + t641 * t643 * t651
-        + t644 * t646 * t652 + t645 * t648 * t653 + t613 * t646 * t654;
-    let t709 = t633 * t633 * t649 + t638 * t638 * t650 + t642 * t642 * t651
-        + t645 * t645 * t652 + t647 * t647 * t653 + t648 * t648 * t654;
-    let t710 = t633 * t634 * t649 + t638 * t639 * t650 + t642 * t643 * t651
-        + t645 * t646 * t652 + t647 * t648 * t653 + t613 * t648 * t654;
-    let t711 = t634 * t634 * t649 + t639 * t639 * t650 + t643 * t643 * t651
-        + t646 * t646 * t652 + t648 * t648 * t653 + t613 * t613 * t654;
-    let t712 = s2_7 * t691 + s2_8 * t692 + s2_9 * t693 + s2_10 * t694 + s2_11 * t695
-        + s2_12 * t696;
-    let t713 = s2_7 * t692 + s2_8 * t697 + s2_9 * t698 + s2_10 * t699 + s2_11 * t700
-        + s2_12 * t701;
-    let t714 = s2_7 * t693 + s2_8 * t698 + s2_9 * t702 + s2_10 * t703 + s2_11 * t704
-        + s2_12 * t705;
-    let t715 = s2_7 * t694 + s2_8 * t699 + s2_9 * t703 + s2_10 * t706 + s2_11 * t707
-        + s2_12 * t708;
-    let t716 = s2_7 * t695 + s2_8 * t700 + s2_9 * t704 + s2_10 * t707 + s2_11 * t709
-        + s2_12 * t710;
-    let t717 = s2_7 * t696 + s2_8 * t701 + s2_9 * t705 + s2_10 * t708 + s2_11 * t710
-        + s2_12 * t711;
-    let t718 = s3_7 * t691 + s3_8 * t692 + s3_9 * t693 + s3_10 * t694 + s3_11 * t695
-        + s3_12 * t696;
-    let t719 = s3_7 * t692 + s3_8 * t697 + s3_9 * t698 + s3_10 * t699 + s3_11 * t700
-        + s3_12 * t701;
-    let t720 = s3_7 * t693 + s3_8 * t698 + s3_9 * t702 + s3_10 * t703 + s3_11 * t704
-        + s3_12 * t705;
-    let t721 = s3_7 * t694 + s3_8 * t699 + s3_9 * t703 + s3_10 * t706 + s3_11 * t707
-        + s3_12 * t708;
-    let t722 = s3_7 * t695 + s3_8 * t700 + s3_9 * t704 + s3_10 * t707 + s3_11 * t709
-        + s3_12 * t710;
-    let t723 = s3_7 * t696 + s3_8 * t701 + s3_9 * t705 + s3_10 * t708 + s3_11 * t710
-        + s3_12 * t711;
-    let t724 = s4_7 * t691 + s4_8 * t692 + s4_9 * t693 + s4_10 * t694 + s4_11 * t695
-        + s4_12 * t696;
-    let t725 = s4_7 * t692 + s4_8 * t697 + s4_9 * t698 + s4_10 * t699 + s4_11 * t700
-        + s4_12 * t701;
-    let t726 = s4_7 * t693 + s4_8 * t698 + s4_9 * t702 + s4_10 * t703 + s4_11 * t704
-        + s4_12 * t705;
-    let t727 = s4_7 * t694 + s4_8 * t699 + s4_9 * t703 + s4_10 * t706 + s4_11 * t707
-        + s4_12 * t708;
-    let t728 = s4_7 * t695 + s4_8 * t700 + s4_9 * t704 + s4_10 * t707 + s4_11 * t709
-        + s4_12 * t710;
-    let t729 = s4_7 * t696 + s4_8 * t701 + s4_9 * t705 + s4_10 * t708 + s4_11 * t710
-        + s4_12 * t711;
-    let t730 = s5_7 * t691 + s5_8 * t692 + s5_9 * t693 + s5_10 * t694 + s5_11 * t695
-        + s5_12 * t696;
-    let t731 = s5_7 * t692 + s5_8 * t697 + s5_9 * t698 + s5_10 * t699 + s5_11 * t700
-        + s5_12 * t701;
-    let t732 = s5_7 * t693 + s5_8 * t698 + s5_9 * t702 + s5_10 * t703 + s5_11 * t704
-        + s5_12 * t705;
-    let t733 = s5_7 * t694 + s5_8 * t699 + s5_9 * t703 + s5_10 * t706 + s5_11 * t707
-        + s5_12 * t708;
-    let t734 = s5_7 * t695 + s5_8 * t700 + s5_9 * t704 + s5_10 * t707 + s5_11 * t709
-        + s5_12 * t710;
-    let t735 = s5_7 * t696 + s5_8 * t701 + s5_9 * t705 + s5_10 * t708 + s5_11 * t710
-        + s5_12 * t711;
-    let t736 = s6_7 * t691 + s6_8 * t692 + s6_9 * t693 + s6_10 * t694 + s6_11 * t695
-        + s6_12 * t696;
-    let t737 = s6_7 * t692 + s6_8 * t697 + s6_9 * t698 + s6_10 * t699 + s6_11 * t700
-        + s6_12 * t701;
-    let t738 = s6_7 * t693 + s6_8 * t698 + s6_9 * t702 + s6_10 * t703 + s6_11 * t704
-        + s6_12 * t705;
-    let t739 = s6_7 * t694 + s6_8 * t699 + s6_9 * t703 + s6_10 * t706 + s6_11 * t707
-        + s6_12 * t708;
-    let t740 = s6_7 * t695 + s6_8 * t700 + s6_9 * t704 + s6_10 * t707 + s6_11 * t709
-        + s6_12 * t710;
-    let t741 = s6_7 * t696 + s6_8 * t701 + s6_9 * t705 + s6_10 * t708 + s6_11 * t710
-        + s6_12 * t711;
-    let t742 = s7_8 * t692;
-    let t743 = s7_9 * t693;
-    let t744 = s7_10 * t694;
-    let t745 = s7_11 * t695;
-    let t746 = s7_12 * t696;
-    let t747 = s7_7 * t691 + t742 + t743 + t744 + t745 + t746;
-    let t748 = s7_7 * t692 + s7_8 * t697 + s7_9 * t698 + s7_10 * t699 + s7_11 * t700
-        + s7_12 * t701;
-    let t749 = s7_7 * t693 + s7_8 * t698 + s7_9 * t702 + s7_10 * t703 + s7_11 * t704
-        + s7_12 * t705;
-    let t750 = s7_7 * t694 + s7_8 * t699 + s7_9 * t703 + s7_10 * t706 + s7_11 * t707
-        + s7_12 * t708;
-    let t751 = s7_7 * t695 + s7_8 * t700 + s7_9 * t704 + s7_10 * t707 + s7_11 * t709
-        + s7_12 * t710;
-    let t752 = s7_7 * t696 + s7_8 * t701 + s7_9 * t705 + s7_10 * t708 + s7_11 * t710
-        + s7_12 * t711;
-    let t753 = s7_8 * t691 + s8_8 * t692 + s8_9 * t693 + s8_10 * t694 + s8_11 * t695
-        + s8_12 * t696;
-    let t754 = s8_9 * t698;
-    let t755 = s8_10 * t699;
-    let t756 = s8_11 * t700;
-    let t757 = s8_12 * t701;
-    let t758 = t742 + s8_8 * t697 + t754 + t755 + t756 + t757;
-    let t759 = s7_8 * t693 + s8_8 * t698 + s8_9 * t702 + s8_10 * t703 + s8_11 * t704
-        + s8_12 * t705;
-    let t760 = s7_8 * t694 + s8_8 * t699 + s8_9 * t703 + s8_10 * t706 + s8_11 * t707
-        + s8_12 * t708;
-    let t761 = s7_8 * t695 + s8_8 * t700 + s8_9 * t704 + s8_10 * t707 + s8_11 * t709
-        + s8_12 * t710;
-    let t762 = s7_8 * t696 + s8_8 * t701 + s8_9 * t705 + s8_10 * t708 + s8_11 * t710
-        + s8_12 * t711;
-    let t763 = s7_9 * t691 + s8_9 * t692 + s9_9 * t693 + s9_10 * t694 + s9_11 * t695
-        + s9_12 * t696;
-    let t764 = s7_9 * t692 + s8_9 * t697 + s9_9 * t698 + s9_10 * t699 + s9_11 * t700
-        + s9_12 * t701;
-    let t765 = s9_10 * t703;
-    let t766 = s9_11 * t704;
-    let t767 = s9_12 * t705;
-    let t768 = t743 + t754 + s9_9 * t702 + t765 + t766 + t767;
-    let t769 = s7_9 * t694 + s8_9 * t699 + s9_9 * t703 + s9_10 * t706 + s9_11 * t707
-        + s9_12 * t708;
-    let t770 = s7_9 * t695 + s8_9 * t700 + s9_9 * t704 + s9_10 * t707 + s9_11 * t709
-        + s9_12 * t710;
-    let t771 = s7_9 * t696 + s8_9 * t701 + s9_9 * t705 + s9_10 * t708 + s9_11 * t710
-        + s9_12 * t711;
-    let t772 = s7_10 * t691 + s8_10 * t692 + s9_10 * t693 + s10_10 * t694 + s10_11 * t695
-        + s10_12 * t696;
-    let t773 = s7_10 * t692 + s8_10 * t697 + s9_10 * t698 + s10_10 * t699 + s10_11 * t700
-        + s10_12 * t701;
-    let t774 = s7_10 * t693 + s8_10 * t698 + s9_10 * t702 + s10_10 * t703 + s10_11 * t704
-        + s10_12 * t705;
-    let t775 = s10_11 * t707;
-    let t776 = s10_12 * t708;
-    let t777 = t744 + t755 + t765 + s10_10 * t706 + t775 + t776;
-    let t778 = s7_10 * t695 + s8_10 * t700 + s9_10 * t704 + s10_10 * t707 + s10_11 * t709
-        + s10_12 * t710;
-    let t779 = s7_10 * t696 + s8_10 * t701 + s9_10 * t705 + s10_10 * t708 + s10_11 * t710
-        + s10_12 * t711;
-    let t780 = s7_11 * t691 + s8_11 * t692 + s9_11 * t693 + s10_11 * t694 + s11_11 * t695
-        + s11_12 * t696;
-    let t781 = s7_11 * t692 + s8_11 * t697 + s9_11 * t698 + s10_11 * t699 + s11_11 * t700
-        + s11_12 * t701;
-    let t782 = s7_11 * t693 + s8_11 * t698 + s9_11 * t702 + s10_11 * t703 + s11_11 * t704
-        + s11_12 * t705;
-    let t783 = s7_11 * t694 + s8_11 * t699 + s9_11 * t703 + s10_11 * t706 + s11_11 * t707
-        + s11_12 * t708;
-    let t784 = s11_12 * t710;
-    let t785 = t745 + t756 + t766 + t775 + s11_11 * t709 + t784;
-    let t786 = s7_11 * t696 + s8_11 * t701 + s9_11 * t705 + s10_11 * t708 + s11_11 * t710
-        + s11_12 * t711;
-    let t787 = s7_12 * t691 + s8_12 * t692 + s9_12 * t693 + s10_12 * t694 + s11_12 * t695
-        + s12_12 * t696;
-    let t788 = s7_12 * t692 + s8_12 * t697 + s9_12 * t698 + s10_12 * t699 + s11_12 * t700
-        + s12_12 * t701;
-    let t789 = s7_12 * t693 + s8_12 * t698 + s9_12 * t702 + s10_12 * t703 + s11_12 * t704
-        + s12_12 * t705;
-    let t790 = s7_12 * t694 + s8_12 * t699 + s9_12 * t703 + s10_12 * t706 + s11_12 * t707
-        + s12_12 * t708;
-    let t791 = s7_12 * t695 + s8_12 * t700 + s9_12 * t704 + s10_12 * t707 + s11_12 * t709
-        + s12_12 * t710;
-    let t792 = t746 + t757 + t767 + t776 + t784 + s12_12 * t711;
+            * (p.o3z * (p.o6z * p.m6 * t16 - p.m3 * p.c3z * t3)
+                - p.o3z * p.o4z * t3 * t88) + dq4 * t292;
+    let t294 = t288 + 0.5 * t289 + dq1 * t283 + dq2 * t287 + dq3 * t292
+        + dq4 * p.o6z * p.m6 * (p.o3z * t16 - p.o4z * t4);
+    let t295 = dq2 * t6 * t7 * t50;
+    let t296 = dq3 * t6 * t7 * t50;
+    let t297 = dq4 * t6 * t7 * t50;
+    let t298 = dq5 * t6 * t8 * t9 * t58;
+    let t299 = 0.5 * t259 - 0.5 * t258 - 0.5 * t260;
+    let t300 = dq6 * t299;
+    let t301 = dq1 * t284 + t295 + t296 + t297 + t298 + t300;
+    let t302 = dq2 * t7 * t7 * t194;
+    let t303 = dq3 * t7 * t7 * t194;
+    let t304 = dq4 * t7 * t7 * t194;
+    let t305 = dq5 * t299;
+    let t306 = dq1 * t285 + 0.5 * t302 + 0.5 * t303 + 0.5 * t304 + t305;
+    let t307 = 0.5 * t219 - 0.5 * t207 - 0.5 * t208 - 0.5 * t209;
+    let t308 = 0.5 * t211 + 0.5 * t212 - 0.5 * t229 - 0.5 * t231;
+    let t309 = 0.5 * t214 + 0.5 * t215 - 0.5 * t227 - 0.5 * t241 - 0.5 * t242;
+    let t310 = 0.5 * t217 + 0.5 * t218 - 0.5 * t253;
+    let t311 = dq1 * (t175 - t171 - 0.5 * t172 - 0.5 * t173 - 0.5 * t174) + dq2 * t307
+        + dq4 * t308 + dq5 * t309 + dq6 * t310;
+    let t312 = dq4 * p.o4z * p.o6z * p.m6 * t4;
+    let t313 = t288 + 0.5 * t289 - 0.5 * t291 + dq1 * t307 - t312;
+    let t314 = t288 + 0.5 * t289 - t312;
+    let t315 = dq2 * p.o4z * p.o6z * p.m6 * t4;
+    let t316 = dq3 * p.o4z * p.o6z * p.m6 * t4;
+    let t317 = t288 + 0.5 * t289 - t312 + dq1 * t308 - t315 - t316;
+    let t318 = t295 + t296 + t297 + t298 + t300 + dq1 * t309;
+    let t319 = 0.5 * t302 + 0.5 * t303 + 0.5 * t304 + t305 + dq1 * t310;
+    let t320 = 0.5 * t223 - 0.5 * t211 - 0.5 * t212 + 0.5 * t224;
+    let t321 = 0.5 * t229 - 0.5 * t211 - 0.5 * t212 + 0.5 * t231;
+    let t322 = 0.5 * t232 - 0.5 * t227 - 0.5 * t233 - 0.5 * t242 - 0.5 * t243;
+    let t323 = 0.5 * t234 - 0.5 * t253;
+    let t324 = dq1 * (-0.5 * t181 - 0.5 * t182 - 0.5 * t183 - 0.5 * t184) + dq2 * t320
+        + dq3 * t321 + dq5 * t322 + dq6 * t323;
+    let t325 = t288 + 0.5 * t289 + t316 + dq1 * t320 + dq2 * (t84 - 0.5 * t257);
+    let t326 = t288 + 0.5 * t289 + t315 + t316 + dq1 * t321;
+    let t327 = t288 + 0.5 * t289;
+    let t328 = t295 + t296 + t297 + t298 + t300 + dq1 * t322;
+    let t329 = 0.5 * t302 + 0.5 * t303 + 0.5 * t304 + t305 + dq1 * t323;
+    let t330 = 0.5 * t222 - 0.5 * t214 - 0.5 * t215 + 0.5 * t239 + 0.5 * t240;
+    let t331 = 0.5 * t227 - 0.5 * t214 - 0.5 * t215 + 0.5 * t241 + 0.5 * t242;
+    let t332 = 0.5 * t227 - 0.5 * t232 + 0.5 * t233 + 0.5 * t242 + 0.5 * t243;
+    let t333 = 0.5 * t248 + 0.5 * t251 - 0.5 * t254;
+    let t334 = dq1 * (-0.5 * t189 - 0.5 * t190 - 0.5 * t191) + dq2 * t330 + dq3 * t331
+        + dq4 * t332 + dq6 * t333;
+    let t335 = 0.5 * t259 - 0.5 * t258 + 0.5 * t260;
+    let t336 = dq6 * t335;
+    let t337 = dq1 * t330 - t295 - t296 - t297 + t336;
+    let t338 = t336 - t295 - t296 - t297 + dq1 * t331;
+    let t339 = t336 - t295 - t296 - t297 + dq1 * t332;
+    let t340 = t192 - t193;
+    let t341 = dq1 * t333 + dq2 * t335 + dq3 * t335 + dq4 * t335 + dq5 * t340;
+    let t342 = 0.5 * t252 - 0.5 * t217 - 0.5 * t218;
+    let t343 = 0.5 * t253 - 0.5 * t217 - 0.5 * t218;
+    let t344 = 0.5 * t253 - 0.5 * t234;
+    let t345 = 0.5 * t254 - 0.5 * t248 - 0.5 * t251;
+    let t346 = dq1 * (t193 - t192 - 0.5 * t204 - 0.5 * t205 - 0.5 * t206) + dq2 * t342
+        + dq3 * t343 + dq4 * t344 + dq5 * t345;
+    let t347 = 0.5 * t258 - 0.5 * t259 - 0.5 * t260;
+    let t348 = dq5 * t347;
+    let t349 = dq1 * t342 - 0.5 * t302 - 0.5 * t303 - 0.5 * t304 + t348;
+    let t350 = t348 - 0.5 * t302 - 0.5 * t303 - 0.5 * t304 + dq1 * t343;
+    let t351 = t348 - 0.5 * t302 - 0.5 * t303 - 0.5 * t304 + dq1 * t344;
+    let t352 = dq1 * t345 + dq2 * t347 + dq3 * t347 + dq4 * t347 + dq5 * (t193 - t192);
+    let t353 = p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t40 + t42 + t45 + t90
+        + t1 * t103 + t3 * t109 + t5 * t110
+        + p.o2y * (p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6) + 2.0 * t112 + 2.0 * t114)
+        + p.o3z * (t115 + 2.0 * t2 * t116) + p.o3y * (t112 + 2.0 * t114)
+        + p.o5y * p.o5y * t113 + t117;
+    let t354 = 1.0 / t353;
+    let t355 = (t1 * t130 + t136) * t354;
+    let t356 = (t136 + t1 * t137) * t354;
+    let t357 = (t7 * t148 + p.o6z * p.m6 * (t0 * t150 + t1 * t153)) * t354;
+    let t358 = (t146 + t9 * t163 + p.i5zz * t145) * t354;
+    let t359 = p.i6yy * t7 * t164 * t354;
+    let t360 = p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t40 + t42 + t46 + t51
+        + p.o3z * (t115 + 2.0 * t2 * t166 - 2.0 * p.o6z * p.m6 * t3 * t4) + t167
+        - t353 * t355 * t355;
+    let t361 = 1.0 / t360;
+    let t362 = t361
+        * (p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51
+            + p.o4z * (t89 - 2.0 * t165 + p.o3z * t2 * t88)
+            + p.o3z * (p.o6z * p.m6 * t12 + p.m3 * p.c3z * t2) - t353 * t355 * t356);
+    let t363 = t361
+        * (p.i4yy + p.i5yy + p.i6yy + t51 + p.o6z * p.m6 * (p.o6z - t43 + p.o3z * t12)
+            - t353 * t355 * t357);
+    let t364 = t361 * (t168 - t353 * t355 * t358);
+    let t365 = t361 * (t44 - t353 * t355 * t359);
+    let t366 = p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51 + t167
+        - t353 * t356 * t356 - t360 * t362 * t362;
+    let t367 = 1.0 / t366;
+    let t368 = t367
+        * (p.i4yy + p.i5yy + p.i6yy + t51 + p.o6z * p.m6 * (p.o6z - t43)
+            - t353 * t356 * t357 - t360 * t362 * t363);
+    let t369 = t367 * (t168 - t353 * t356 * t358 - t360 * t362 * t364);
+    let t370 = t367 * (t44 - t353 * t356 * t359 - t360 * t362 * t365);
+    let t371 = p.i4yy + p.i5yy + p.i6yy + t46 + t51 - t353 * t357 * t357
+        - t360 * t363 * t363 - t366 * t368 * t368;
+    let t372 = 1.0 / t371;
+    let t373 = t372
+        * (t168 - t353 * t357 * t358 - t360 * t363 * t364 - t366 * t368 * t369);
+    let t374 = t372
+        * (t44 - t353 * t357 * t359 - t360 * t363 * t365 - t366 * t368 * t370);
+    let t375 = p.i5zz + t45 + t117 - t353 * t358 * t358 - t360 * t364 * t364
+        - t366 * t369 * t369 - t371 * t373 * t373;
+    let t376 = 1.0 / t375;
+    let t377 = t376
+        * (-t353 * t358 * t359 - t360 * t364 * t365 - t366 * t369 * t370
+            - t371 * t373 * t374);
+    let t378 = 1.0
+        / (p.i6yy - t353 * t359 * t359 - t360 * t365 * t365 - t366 * t370 * t370
+            - t371 * t374 * t374 - t375 * t377 * t377);
+    let t379 = 1.0 / p.r_weight[0];
+    let t380 = 1.0 / p.r_weight[1];
+    let t381 = 1.0 / p.r_weight[2];
+    let t382 = 1.0 / p.r_weight[3];
+    let t383 = 1.0 / p.r_weight[4];
+    let t384 = 1.0 / p.r_weight[5];
+    let t385 = s1_8 - s1_7 * t355;
+    let t386 = s1_9 - s1_7 * t356 - t362 * t385;
+    let t387 = s1_10 - s1_7 * t357 - t363 * t385 - t368 * t386;
+    let t388 = s1_11 - s1_7 * t358 - t364 * t385 - t369 * t386 - t373 * t387;
+    let t389 = t378
+        * (s1_12 - s1_7 * t359 - t365 * t385 - t370 * t386 - t374 * t387 - t377 * t388);
+    let t390 = t376 * t388 - t377 * t389;
+    let t391 = t372 * t387 - t373 * t390 - t374 * t389;
+    let t392 = t367 * t386 - t368 * t391 - t369 * t390 - t370 * t389;
+    let t393 = t361 * t385 - t362 * t392 - t363 * t391 - t364 * t390 - t365 * t389;
+    let t394 = s1_7 * t354 - t355 * t393 - t356 * t392 - t357 * t391 - t358 * t390
+        - t359 * t389;
+    let t395 = s2_8 - s2_7 * t355;
+    let t396 = s2_9 - s2_7 * t356 - t362 * t395;
+    let t397 = s2_10 - s2_7 * t357 - t363 * t395 - t368 * t396;
+    let t398 = s2_11 - s2_7 * t358 - t364 * t395 - t369 * t396 - t373 * t397;
+    let t399 = t378
+        * (s2_12 - s2_7 * t359 - t365 * t395 - t370 * t396 - t374 * t397 - t377 * t398);
+    let t400 = t376 * t398 - t377 * t399;
+    let t401 = t372 * t397 - t373 * t400 - t374 * t399;
+    let t402 = t367 * t396 - t368 * t401 - t369 * t400 - t370 * t399;
+    let t403 = t361 * t395 - t362 * t402 - t363 * t401 - t364 * t400 - t365 * t399;
+    let t404 = s2_7 * t354 - t355 * t403 - t356 * t402 - t357 * t401 - t358 * t400
+        - t359 * t399;
+    let t405 = s3_8 - s3_7 * t355;
+    let t406 = s3_9 - s3_7 * t356 - t362 * t405;
+    let t407 = s3_10 - s3_7 * t357 - t363 * t405 - t368 * t406;
+    let t408 = s3_11 - s3_7 * t358 - t364 * t405 - t369 * t406 - t373 * t407;
+    let t409 = t378
+        * (s3_12 - s3_7 * t359 - t365 * t405 - t370 * t406 - t374 * t407 - t377 * t408);
+    let t410 = t376 * t408 - t377 * t409;
+    let t411 = t372 * t407 - t373 * t410 - t374 * t409;
+    let t412 = t367 * t406 - t368 * t411 - t369 * t410 - t370 * t409;
+    let t413 = t361 * t405 - t362 * t412 - t363 * t411 - t364 * t410 - t365 * t409;
+    let t414 = s3_7 * t354 - t355 * t413 - t356 * t412 - t357 * t411 - t358 * t410
+        - t359 * t409;
+    let t415 = s4_8 - s4_7 * t355;
+    let t416 = s4_9 - s4_7 * t356 - t362 * t415;
+    let t417 = s4_10 - s4_7 * t357 - t363 * t415 - t368 * t416;
+    let t418 = s4_11 - s4_7 * t358 - t364 * t415 - t369 * t416 - t373 * t417;
+    let t419 = t378
+        * (s4_12 - s4_7 * t359 - t365 * t415 - t370 * t416 - t374 * t417 - t377 * t418);
+    let t420 = t376 * t418 - t377 * t419;
+    let t421 = t372 * t417 - t373 * t420 - t374 * t419;
+    let t422 = t367 * t416 - t368 * t421 - t369 * t420 - t370 * t419;
+    let t423 = t361 * t415 - t362 * t422 - t363 * t421 - t364 * t420 - t365 * t419;
+    let t424 = s4_7 * t354 - t355 * t423 - t356 * t422 - t357 * t421 - t358 * t420
+        - t359 * t419;
+    let t425 = s5_8 - s5_7 * t355;
+    let t426 = s5_9 - s5_7 * t356 - t362 * t425;
+    let t427 = s5_10 - s5_7 * t357 - t363 * t425 - t368 * t426;
+    let t428 = s5_11 - s5_7 * t358 - t364 * t425 - t369 * t426 - t373 * t427;
+    let t429 = t378
+        * (s5_12 - s5_7 * t359 - t365 * t425 - t370 * t426 - t374 * t427 - t377 * t428);
+    let t430 = t376 * t428 - t377 * t429;
+    let t431 = t372 * t427 - t373 * t430 - t374 * t429;
+    let t432 = t367 * t426 - t368 * t431 - t369 * t430 - t370 * t429;
+    let t433 = t361 * t425 - t362 * t432 - t363 * t431 - t364 * t430 - t365 * t429;
+    let t434 = s5_7 * t354 - t355 * t433 - t356 * t432 - t357 * t431 - t358 * t430
+        - t359 * t429;
+    let t435 = s6_8 - s6_7 * t355;
+    let t436 = s6_9 - s6_7 * t356 - t362 * t435;
+    let t437 = s6_10 - s6_7 * t357 - t363 * t435 - t368 * t436;
+    let t438 = s6_11 - s6_7 * t358 - t364 * t435 - t369 * t436 - t373 * t437;
+    let t439 = t378
+        * (s6_12 - s6_7 * t359 - t365 * t435 - t370 * t436 - t374 * t437 - t377 * t438);
+    let t440 = t376 * t438 - t377 * t439;
+    let t441 = t372 * t437 - t373 * t440 - t374 * t439;
+    let t442 = t367 * t436 - t368 * t441 - t369 * t440 - t370 * t439;
+    let t443 = t361 * t435 - t362 * t442 - t363 * t441 - t364 * t440 - t365 * t439;
+    let t444 = s6_7 * t354 - t355 * t443 - t356 * t442 - t357 * t441 - t358 * t440
+        - t359 * t439;
+    let t445 = s7_8 - s7_7 * t355;
+    let t446 = s7_9 - s7_7 * t356 - t362 * t445;
+    let t447 = s7_10 - s7_7 * t357 - t363 * t445 - t368 * t446;
+    let t448 = s7_11 - s7_7 * t358 - t364 * t445 - t369 * t446 - t373 * t447;
+    let t449 = t378
+        * (s7_12 - s7_7 * t359 - t365 * t445 - t370 * t446 - t374 * t447 - t377 * t448);
+    let t450 = t376 * t448 - t377 * t449;
+    let t451 = t372 * t447 - t373 * t450 - t374 * t449;
+    let t452 = t367 * t446 - t368 * t451 - t369 * t450 - t370 * t449;
+    let t453 = t361 * t445 - t362 * t452 - t363 * t451 - t364 * t450 - t365 * t449;
+    let t454 = s7_7 * t354 - t355 * t453 - t356 * t452 - t357 * t451 - t358 * t450
+        - t359 * t449;
+    let t455 = s8_8 - s7_8 * t355;
+    let t456 = s8_9 - s7_8 * t356 - t362 * t455;
+    let t457 = s8_10 - s7_8 * t357 - t363 * t455 - t368 * t456;
+    let t458 = s8_11 - s7_8 * t358 - t364 * t455 - t369 * t456 - t373 * t457;
+    let t459 = t378
+        * (s8_12 - s7_8 * t359 - t365 * t455 - t370 * t456 - t374 * t457 - t377 * t458);
+    let t460 = t376 * t458 - t377 * t459;
+    let t461 = t372 * t457 - t373 * t460 - t374 * t459;
+    let t462 = t367 * t456 - t368 * t461 - t369 * t460 - t370 * t459;
+    let t463 = t361 * t455 - t362 * t462 - t363 * t461 - t364 * t460 - t365 * t459;
+    let t464 = s7_8 * t354 - t355 * t463 - t356 * t462 - t357 * t461 - t358 * t460
+        - t359 * t459;
+    let t465 = s8_9 - s7_9 * t355;
+    let t466 = s9_9 - s7_9 * t356 - t362 * t465;
+    let t467 = s9_10 - s7_9 * t357 - t363 * t465 - t368 * t466;
+    let t468 = s9_11 - s7_9 * t358 - t364 * t465 - t369 * t466 - t373 * t467;
+    let t469 = t378
+        * (s9_12 - s7_9 * t359 - t365 * t465 - t370 * t466 - t374 * t467 - t377 * t468);
+    let t470 = t376 * t468 - t377 * t469;
+    let t471 = t372 * t467 - t373 * t470 - t374 * t469;
+    let t472 = t367 * t466 - t368 * t471 - t369 * t470 - t370 * t469;
+    let t473 = t361 * t465 - t362 * t472 - t363 * t471 - t364 * t470 - t365 * t469;
+    let t474 = s7_9 * t354 - t355 * t473 - t356 * t472 - t357 * t471 - t358 * t470
+        - t359 * t469;
+    let t475 = s8_10 - s7_10 * t355;
+    let t476 = s9_10 - s7_10 * t356 - t362 * t475;
+    let t477 = s10_10 - s7_10 * t357 - t363 * t475 - t368 * t476;
+    let t478 = s10_11 - s7_10 * t358 - t364 * t475 - t369 * t476 - t373 * t477;
+    let t479 = t378
+        * (s10_12 - s7_10 * t359 - t365 * t475 - t370 * t476 - t374 * t477
+            - t377 * t478);
+    let t480 = t376 * t478 - t377 * t479;
+    let t481 = t372 * t477 - t373 * t480 - t374 * t479;
+    let t482 = t367 * t476 - t368 * t481 - t369 * t480 - t370 * t479;
+    let t483 = t361 * t475 - t362 * t482 - t363 * t481 - t364 * t480 - t365 * t479;
+    let t484 = s7_10 * t354 - t355 * t483 - t356 * t482 - t357 * t481 - t358 * t480
+        - t359 * t479;
+    let t485 = s8_11 - s7_11 * t355;
+    let t486 = s9_11 - s7_11 * t356 - t362 * t485;
+    let t487 = s10_11 - s7_11 * t357 - t363 * t485 - t368 * t486;
+    let t488 = s11_11 - s7_11 * t358 - t364 * t485 - t369 * t486 - t373 * t487;
+    let t489 = t378
+        * (s11_12 - s7_11 * t359 - t365 * t485 - t370 * t486 - t374 * t487
+            - t377 * t488);
+    let t490 = t376 * t488 - t377 * t489;
+    let t491 = t372 * t487 - t373 * t490 - t374 * t489;
+    let t492 = t367 * t486 - t368 * t491 - t369 * t490 - t370 * t489;
+    let t493 = t361 * t485 - t362 * t492 - t363 * t491 - t364 * t490 - t365 * t489;
+    let t494 = s7_11 * t354 - t355 * t493 - t356 * t492 - t357 * t491 - t358 * t490
+        - t359 * t489;
+    let t495 = s8_12 - s7_12 * t355;
+    let t496 = s9_12 - s7_12 * t356 - t362 * t495;
+    let t497 = s10_12 - s7_12 * t357 - t363 * t495 - t368 * t496;
+    let t498 = s11_12 - s7_12 * t358 - t364 * t495 - t369 * t496 - t373 * t497;
+    let t499 = t378
+        * (s12_12 - s7_12 * t359 - t365 * t495 - t370 * t496 - t374 * t497
+            - t377 * t498);
+    let t500 = t376 * t498 - t377 * t499;
+    let t501 = t372 * t497 - t373 * t500 - t374 * t499;
+    let t502 = t367 * t496 - t368 * t501 - t369 * t500 - t370 * t499;
+    let t503 = t361 * t495 - t362 * t502 - t363 * t501 - t364 * t500 - t365 * t499;
+    let t504 = s7_12 * t354 - t355 * t503 - t356 * t502 - t357 * t501 - t358 * t500
+        - t359 * t499;
     [
-        s1_7
-            * (s1_7 * t691 + s1_8 * t692 + s1_9 * t693 + s1_10 * t694 + s1_11 * t695
-                + s1_12 * t696) - p.q_weight[0]
-            + s1_8
-                * (s1_7 * t692 + s1_8 * t697 + s1_9 * t698 + s1_10 * t699 + s1_11 * t700
-                    + s1_12 * t701)
-            + s1_9
-                * (s1_7 * t693 + s1_8 * t698 + s1_9 * t702 + s1_10 * t703 + s1_11 * t704
-                    + s1_12 * t705)
-            + s1_10
-                * (s1_7 * t694 + s1_8 * t699 + s1_9 * t703 + s1_10 * t706 + s1_11 * t707
-                    + s1_12 * t708)
-            + s1_11
-                * (s1_7 * t695 + s1_8 * t700 + s1_9 * t704 + s1_10 * t707 + s1_11 * t709
-                    + s1_12 * t710)
-            + s1_12
-                * (s1_7 * t696 + s1_8 * t701 + s1_9 * t705 + s1_10 * t708 + s1_11 * t710
-                    + s1_12 * t711),
-        s1_7 * t712 + s1_8 * t713 + s1_9 * t714 + s1_10 * t715 + s1_11 * t716
-            + s1_12 * t717,
-        s1_7 * t718 + s1_8 * t719 + s1_9 * t720 + s1_10 * t721 + s1_11 * t722
-            + s1_12 * t723,
-        s1_7 * t724 + s1_8 * t725 + s1_9 * t726 + s1_10 * t727 + s1_11 * t728
-            + s1_12 * t729,
-        s1_7 * t730 + s1_8 * t731 + s1_9 * t732 + s1_10 * t733 + s1_11 * t734
-            + s1_12 * t735,
-        s1_7 * t736 + s1_8 * t737 + s1_9 * t738 + s1_10 * t739 + s1_11 * t740
-            + s1_12 * t741,
-        s1_7 * t747 - s1_1 - s1_7 * t655 - s1_8 * t661 - s1_9 * t667 - s1_10 * t673
-            - s1_11 * t679 - s1_12 * t685 + s1_8 * t748 + s1_9 * t749 + s1_10 * t750
-            + s1_11 * t751 + s1_12 * t752,
-        s1_7 * t753 - s1_2 - s1_7 * t656 - s1_8 * t662 - s1_9 * t668 - s1_10 * t674
-            - s1_11 * t680 - s1_12 * t686 + s1_8 * t758 + s1_9 * t759 + s1_10 * t760
-            + s1_11 * t761 + s1_12 * t762,
-        s1_7 * t763 - s1_3 - s1_7 * t657 - s1_8 * t663 - s1_9 * t669 - s1_10 * t675
-            - s1_11 * t681 - s1_12 * t687 + s1_8 * t764 + s1_9 * t768 + s1_10 * t769
-            + s1_11 * t770 + s1_12 * t771,
-        s1_7 * t772 - s1_4 - s1_7 * t658 - s1_8 * t664 - s1_9 * t670 - s1_10 * t676
-            - s1_11 * t682 - s1_12 * t688 + s1_8 * t773 + s1_9 * t774 + s1_10 * t777
-            + s1_11 * t778 + s1_12 * t779,
-        s1_7 * t780 - s1_5 - s1_7 * t659 - s1_8 * t665 - s1_9 * t671 - s1_10 * t677
-            - s1_11 * t683 - s1_12 * t689 + s1_8 * t781 + s1_9 * t782 + s1_10 * t783
-            + s1_11 * t785 + s1_12 * t786,
-        s1_7 * t787 - s1_6 - s1_7 * t660 - s1_8 * t666 - s1_9 * t672 - s1_10 * t678
-            - s1_11 * t684 - s1_12 * t690 + s1_8 * t788 + s1_9 * t789 + s1_10 * t790
-            + s1_11 * t791 + s1_12 * t792,
-        s2_7 * t712 - p.q_weight[1] + s2_8 * t713 + s2_9 * t714 + s2_10 * t715
-            + s2_11 * t716 + s2_12 * t717,
-        s2_7 * t718 + s2_8 * t719 + s2_9 * t720 + s2_10 * t721 + s2_11 * t722
-            + s2_12 * t723,
-        s2_7 * t724 + s2_8 * t725 + s2_9 * t726 + s2_10 * t727 + s2_11 * t728
-            + s2_12 * t729,
-        s2_7 * t730 + s2_8 * t731 + s2_9 * t732 + s2_10 * t733 + s2_11 * t734
-            + s2_12 * t735,
-        s2_7 * t736 + s2_8 * t737 + s2_9 * t738 + s2_10 * t739 + s2_11 * t740
-            + s2_12 * t741,
-        s2_7 * t747 - s1_2 - s2_7 * t655 - s2_8 * t661 - s2_9 * t667 - s2_10 * t673
-            - s2_11 * t679 - s2_12 * t685 + s2_8 * t748 + s2_9 * t749 + s2_10 * t750
-            + s2_11 * t751 + s2_12 * t752,
-        s2_7 * t753 - s2_2 - s2_7 * t656 - s2_8 * t662 - s2_9 * t668 - s2_10 * t674
-            - s2_11 * t680 - s2_12 * t686 + s2_8 * t758 + s2_9 * t759 + s2_10 * t760
-            + s2_11 * t761 + s2_12 * t762,
-        s2_7 * t763 - s2_3 - s2_7 * t657 - s2_8 * t663 - s2_9 * t669 - s2_10 * t675
-            - s2_11 * t681 - s2_12 * t687 + s2_8 * t764 + s2_9 * t768 + s2_10 * t769
-            + s2_11 * t770 + s2_12 * t771,
-        s2_7 * t772 - s2_4 - s2_7 * t658 - s2_8 * t664 - s2_9 * t670 - s2_10 * t676
-            - s2_11 * t682 - s2_12 * t688 + s2_8 * t773 + s2_9 * t774 + s2_10 * t777
-            + s2_11 * t778 + s2_12 * t779,
-        s2_7 * t780 - s2_5 - s2_7 * t659 - s2_8 * t665 - s2_9 * t671 - s2_10 * t677
-            - s2_11 * t683 - s2_12 * t689 + s2_8 * t781 + s2_9 * t782 + s2_10 * t783
-            + s2_11 * t785 + s2_12 * t786,
-        s2_7 * t787 - s2_6 - s2_7 * t660 - s2_8 * t666 - s2_9 * t672 - s2_10 * t678
-            - s2_11 * t684 - s2_12 * t690 + s2_8 * t788 + s2_9 * t789 + s2_10 * t790
-            + s2_11 * t791 + s2_12 * t792,
-        s3_7 * t718 - p.q_weight[2] + s3_8 * t719 + s3_9 * t720 + s3_10 * t721
-            + s3_11 * t722 + s3_12 * t723,
-        s3_7 * t724 + s3_8 * t725 + s3_9 * t726 + s3_10 * t727 + s3_11 * t728
-            + s3_12 * t729,
-        s3_7 * t730 + s3_8 * t731 + s3_9 * t732 + s3_10 * t733 + s3_11 * t734
-            + s3_12 * t735,
-        s3_7 * t736 + s3_8 * t737 + s3_9 * t738 + s3_10 * t739 + s3_11 * t740
-            + s3_12 * t741,
-        s3_7 * t747 - s1_3 - s3_7 * t655 - s3_8 * t661 - s3_9 * t667 - s3_10 * t673
-            - s3_11 * t679 - s3_12 * t685 + s3_8 * t748 + s3_9 * t749 + s3_10 * t750
-            + s3_11 * t751 + s3_12 * t752,
-        s3_7 * t753 - s2_3 - s3_7 * t656 - s3_8 * t662 - s3_9 * t668 - s3_10 * t674
-            - s3_11 * t680 - s3_12 * t686 + s3_8 * t758 + s3_9 * t759 + s3_10 * t760
-            + s3_11 * t761 + s3_12 * t762,
-        s3_7 * t763 - s3_3 - s3_7 * t657 - s3_8 * t663 - s3_9 * t669 - s3_10 * t675
-            - s3_11 * t681 - s3_12 * t687 + s3_8 * t764 + s3_9 * t768 + s3_10 * t769
-            + s3_11 * t770 + s3_12 * t771,
-        s3_7 * t772 - s3_4 - s3_7 * t658 - s3_8 * t664 - s3_9 * t670 - s3_10 * t676
-            - s3_11 * t682 - s3_12 * t688 + s3_8 * t773 + s3_9 * t774 + s3_10 * t777
-            + s3_11 * t778 + s3_12 * t779,
-        s3_7 * t780 - s3_5 - s3_7 * t659 - s3_8 * t665 - s3_9 * t671 - s3_10 * t677
-            - s3_11 * t683 - s3_12 * t689 + s3_8 * t781 + s3_9 * t782 + s3_10 * t783
-            + s3_11 * t785 + s3_12 * t786,
-        s3_7 * t787 - s3_6 - s3_7 * t660 - s3_8 * t666 - s3_9 * t672 - s3_10 * t678
-            - s3_11 * t684 - s3_12 * t690 + s3_8 * t788 + s3_9 * t789 + s3_10 * t790
-            + s3_11 * t791 + s3_12 * t792,
-        s4_7 * t724 - p.q_weight[3] + s4_8 * t725 + s4_9 * t726 + s4_10 * t727
-            + s4_11 * t728 + s4_12 * t729,
-        s4_7 * t730 + s4_8 * t731 + s4_9 * t732 + s4_10 * t733 + s4_11 * t734
-            + s4_12 * t735,
-        s4_7 * t736 + s4_8 * t737 + s4_9 * t738 + s4_10 * t739 + s4_11 * t740
-            + s4_12 * t741,
-        s4_7 * t747 - s1_4 - s4_7 * t655 - s4_8 * t661 - s4_9 * t667 - s4_10 * t673
-            - s4_11 * t679 - s4_12 * t685 + s4_8 * t748 + s4_9 * t749 + s4_10 * t750
-            + s4_11 * t751 + s4_12 * t752,
-        s4_7 * t753 - s2_4 - s4_7 * t656 - s4_8 * t662 - s4_9 * t668 - s4_10 * t674
-            - s4_11 * t680 - s4_12 * t686 + s4_8 * t758 + s4_9 * t759 + s4_10 * t760
-            + s4_11 * t761 + s4_12 * t762,
-        s4_7 * t763 - s3_4 - s4_7 * t657 - s4_8 * t663 - s4_9 * t669 - s4_10 * t675
-            - s4_11 * t681 - s4_12 * t687 + s4_8 * t764 + s4_9 * t768 + s4_10 * t769
-            + s4_11 * t770 + s4_12 * t771,
-        s4_7 * t772 - s4_4 - s4_7 * t658 - s4_8 * t664 - s4_9 * t670 - s4_10 * t676
-            - s4_11 * t682 - s4_12 * t688 + s4_8 * t773 + s4_9 * t774 + s4_10 * t777
-            + s4_11 * t778 + s4_12 * t779,
-        s4_7 * t780 - s4_5 - s4_7 * t659 - s4_8 * t665 - s4_9 * t671 - s4_10 * t677
-            - s4_11 * t683 - s4_12 * t689 + s4_8 * t781 + s4_9 * t782 + s4_10 * t783
-            + s4_11 * t785 + s4_12 * t786,
-        s4_7 * t787 - s4_6 - s4_7 * t660 - s4_8 * t666 - s4_9 * t672 - s4_10 * t678
-            - s4_11 * t684 - s4_12 * t690 + s4_8 * t788 + s4_9 * t789 + s4_10 * t790
-            + s4_11 * t791 + s4_12 * t792,
-        s5_7 * t730 - p.q_weight[4] + s5_8 * t731 + s5_9 * t732 + s5_10 * t733
-            + s5_11 * t734 + s5_12 * t735,
-        s5_7 * t736 + s5_8 * t737 + s5_9 * t738 + s5_10 * t739 + s5_11 * t740
-            + s5_12 * t741,
-        s5_7 * t747 - s1_5 - s5_7 * t655 - s5_8 * t661 - s5_9 * t667 - s5_10 * t673
-            - s5_11 * t679 - s5_12 * t685 + s5_8 * t748 + s5_9 * t749 + s5_10 * t750
-            + s5_11 * t751 + s5_12 * t752,
-        s5_7 * t753 - s2_5 - s5_7 * t656 - s5_8 * t662 - s5_9 * t668 - s5_10 * t674
-            - s5_11 * t680 - s5_12 * t686 + s5_8 * t758 + s5_9 * t759 + s5_10 * t760
-            + s5_11 * t761 + s5_12 * t762,
-        s5_7 * t763 - s3_5 - s5_7 * t657 - s5_8 * t663 - s5_9 * t669 - s5_10 * t675
-            - s5_11 * t681 - s5_12 * t687 + s5_8 * t764 + s5_9 * t768 + s5_10 * t769
-            + s5_11 * t770 + s5_12 * t771,
-        s5_7 * t772 - s4_5 - s5_7 * t658 - s5_8 * t664 - s5_9 * t670 - s5_10 * t676
-            - s5_11 * t682 - s5_12 * t688 + s5_8 * t773 + s5_9 * t774 + s5_10 * t777
-            + s5_11 * t778 + s5_12 * t779,
-        s5_7 * t780 - s5_5 - s5_7 * t659 - s5_8 * t665 - s5_9 * t671 - s5_10 * t677
-            - s5_11 * t683 - s5_12 * t689 + s5_8 * t781 + s5_9 * t782 + s5_10 * t783
-            + s5_11 * t785 + s5_12 * t786,
-        s5_7 * t787 - s5_6 - s5_7 * t660 - s5_8 * t666 - s5_9 * t672 - s5_10 * t678
-            - s5_11 * t684 - s5_12 * t690 + s5_8 * t788 + s5_9 * t789 + s5_10 * t790
-            + s5_11 * t791 + s5_12 * t792,
-        s6_7 * t736 - p.q_weight[5] + s6_8 * t737 + s6_9 * t738 + s6_10 * t739
-            + s6_11 * t740 + s6_12 * t741,
-        s6_7 * t747 - s1_6 - s6_7 * t655 - s6_8 * t661 - s6_9 * t667 - s6_10 * t673
-            - s6_11 * t679 - s6_12 * t685 + s6_8 * t748 + s6_9 * t749 + s6_10 * t750
-            + s6_11 * t751 + s6_12 * t752,
-        s6_7 * t753 - s2_6 - s6_7 * t656 - s6_8 * t662 - s6_9 * t668 - s6_10 * t674
-            - s6_11 * t680 - s6_12 * t686 + s6_8 * t758 + s6_9 * t759 + s6_10 * t760
-            + s6_11 * t761 + s6_12 * t762,
-        s6_7 * t763 - s3_6 - s6_7 * t657 - s6_8 * t663 - s6_9 * t669 - s6_10 * t675
-            - s6_11 * t681 - s6_12 * t687 + s6_8 * t764 + s6_9 * t768 + s6_10 * t769
-            + s6_11 * t770 + s6_12 * t771,
-        s6_7 * t772 - s4_6 - s6_7 * t658 - s6_8 * t664 - s6_9 * t670 - s6_10 * t676
-            - s6_11 * t682 - s6_12 * t688 + s6_8 * t773 + s6_9 * t774 + s6_10 * t777
-            + s6_11 * t778 + s6_12 * t779,
-        s6_7 * t780 - s5_6 - s6_7 * t659 - s6_8 * t665 - s6_9 * t671 - s6_10 * t677
-            - s6_11 * t683 - s6_12 * t689 + s6_8 * t781 + s6_9 * t782 + s6_10 * t783
-            + s6_11 * t785 + s6_12 * t786,
-        s6_7 * t787 - s6_6 - s6_7 * t660 - s6_8 * t666 - s6_9 * t672 - s6_10 * t678
-            - s6_11 * t684 - s6_12 * t690 + s6_8 * t788 + s6_9 * t789 + s6_10 * t790
-            + s6_11 * t791 + s6_12 * t792,
-        s7_7 * t747 - 2.0 * s1_7 - p.q_weight[6] - 2.0 * s7_7 * t655 - 2.0 * s7_8 * t661
-            - 2.0 * s7_9 * t667 - 2.0 * s7_10 * t673 - 2.0 * s7_11 * t679
-            - 2.0 * s7_12 * t685 + s7_8 * t748 + s7_9 * t749 + s7_10 * t750
-            + s7_11 * t751 + s7_12 * t752,
-        s7_7 * t753 - s1_8 - s2_7 - s7_7 * t656 - s7_8 * t662 - s7_9 * t668
-            - s7_10 * t674 - s7_11 * t680 - s7_12 * t686 - s7_8 * t655 - s8_8 * t661
-            - s8_9 * t667 - s8_10 * t673 - s8_11 * t679 - s8_12 * t685 + s7_8 * t758
-            + s7_9 * t759 + s7_10 * t760 + s7_11 * t761 + s7_12 * t762,
-        s7_7 * t763 - s1_9 - s3_7 - s7_7 * t657 - s7_8 * t663 - s7_9 * t669
-            - s7_10 * t675 - s7_11 * t681 - s7_12 * t687 - s7_9 * t655 - s8_9 * t661
-            - s9_9 * t667 - s9_10 * t673 - s9_11 * t679 - s9_12 * t685 + s7_8 * t764
-            + s7_9 * t768 + s7_10 * t769 + s7_11 * t770 + s7_12 * t771,
-        s7_7 * t772 - s1_10 - s4_7 - s7_7 * t658 - s7_8 * t664 - s7_9 * t670
-            - s7_10 * t676 - s7_11 * t682 - s7_12 * t688 - s7_10 * t655 - s8_10 * t661
-            - s9_10 * t667 - s10_10 * t673 - s10_11 * t679 - s10_12 * t685 + s7_8 * t773
-            + s7_9 * t774 + s7_10 * t777 + s7_11 * t778 + s7_12 * t779,
-        s7_7 * t780 - s1_11 - s5_7 - s7_7 * t659 - s7_8 * t665 - s7_9 * t671
-            - s7_10 * t677 - s7_11 * t683 - s7_12 * t689 - s7_11 * t655 - s8_11 * t661
-            - s9_11 * t667 - s10_11 * t673 - s11_11 * t679 - s11_12 * t685 + s7_8 * t781
-            + s7_9 * t782 + s7_10 * t783 + s7_11 * t785 + s7_12 * t786,
-        s7_7 * t787 - s1_12 - s6_7 - s7_7 * t660 - s7_8 * t666 - s7_9 * t672
-            - s7_10 * t678 - s7_11 * t684 - s7_12 * t690 - s7_12 * t655 - s8_12 * t661
-            - s9_12 * t667 - s10_12 * t673 - s11_12 * t679 - s12_12 * t685 + s7_8 * t788
-            + s7_9 * t789 + s7_10 * t790 + s7_11 * t791 + s7_12 * t792,
-        s7_8 * t753 - 2.0 * s2_8 - p.q_weight[7] - 2.0 * s7_8 * t656 - 2.0 * s8_8 * t662
-            - 2.0 * s8_9 * t668 - 2.0 * s8_10 * t674 - 2.0 * s8_11 * t680
-            - 2.0 * s8_12 * t686 + s8_8 * t758 + s8_9 * t759 + s8_10 * t760
-            + s8_11 * t761 + s8_12 * t762,
-        s7_8 * t763 - s2_9 - s3_8 - s7_8 * t657 - s8_8 * t663 - s8_9 * t669
-            - s8_10 * t675 - s8_11 * t681 - s8_12 * t687 - s7_9 * t656 - s8_9 * t662
-            - s9_9 * t668 - s9_10 * t674 - s9_11 * t680 - s9_12 * t686 + s8_8 * t764
-            + s8_9 * t768 + s8_10 * t769 + s8_11 * t770 + s8_12 * t771,
-        s7_8 * t772 - s2_10 - s4_8 - s7_8 * t658 - s8_8 * t664 - s8_9 * t670
-            - s8_10 * t676 - s8_11 * t682 - s8_12 * t688 - s7_10 * t656 - s8_10 * t662
-            - s9_10 * t668 - s10_10 * t674 - s10_11 * t680 - s10_12 * t686 + s8_8 * t773
-            + s8_9 * t774 + s8_10 * t777 + s8_11 * t778 + s8_12 * t779,
-        s7_8 * t780 - s2_11 - s5_8 - s7_8 * t659 - s8_8 * t665 - s8_9 * t671
-            - s8_10 * t677 - s8_11 * t683 - s8_12 * t689 - s7_11 * t656 - s8_11 * t662
-            - s9_11 * t668 - s10_11 * t674 - s11_11 * t680 - s11_12 * t686 + s8_8 * t781
-            + s8_9 * t782 + s8_10 * t783 + s8_11 * t785 + s8_12 * t786,
-        s7_8 * t787 - s2_12 - s6_8 - s7_8 * t660 - s8_8 * t666 - s8_9 * t672
-            - s8_10 * t678 - s8_11 * t684 - s8_12 * t690 - s7_12 * t656 - s8_12 * t662
-            - s9_12 * t668 - s10_12 * t674 - s11_12 * t680 - s12_12 * t686 + s8_8 * t788
-            + s8_9 * t789 + s8_10 * t790 + s8_11 * t791 + s8_12 * t792,
-        s7_9 * t763 - 2.0 * s3_9 - p.q_weight[8] - 2.0 * s7_9 * t657 - 2.0 * s8_9 * t663
-            - 2.0 * s9_9 * t669 - 2.0 * s9_10 * t675 - 2.0 * s9_11 * t681
-            - 2.0 * s9_12 * t687 + s8_9 * t764 + s9_9 * t768 + s9_10 * t769
-            + s9_11 * t770 + s9_12 * t771,
-        s7_9 * t772 - s3_10 - s4_9 - s7_9 * t658 - s8_9 * t664 - s9_9 * t670
-            - s9_10 * t676 - s9_11 * t682 - s9_12 * t688 - s7_10 * t657 - s8_10 * t663
-            - s9_10 * t669 - s10_10 * t675 - s10_11 * t681 - s10_12 * t687 + s8_9 * t773
-            + s9_9 * t774 + s9_10 * t777 + s9_11 * t778 + s9_12 * t779,
-        s7_9 * t780 - s3_11 - s5_9 - s7_9 * t659 - s8_9 * t665 - s9_9 * t671
-            - s9_10 * t677 - s9_11 * t683 - s9_12 * t689 - s7_11 * t657 - s8_11 * t663
-            - s9_11 * t669 - s10_11 * t675 - s11_11 * t681 - s11_12 * t687 + s8_9 * t781
-            + s9_9 * t782 + s9_10 * t783 + s9_11 * t785 + s9_12 * t786,
-        s7_9 * t787 - s3_12 - s6_9 - s7_9 * t660 - s8_9 * t666 - s9_9 * t672
-            - s9_10 * t678 - s9_11 * t684 - s9_12 * t690 - s7_12 * t657 - s8_12 * t663
-            - s9_12 * t669 - s10_12 * t675 - s11_12 * t681 - s12_12 * t687 + s8_9 * t788
-            + s9_9 * t789 + s9_10 * t790 + s9_11 * t791 + s9_12 * t792,
-        s7_10 * t772 - 2.0 * s4_10 - p.q_weight[9] - 2.0 * s7_10 * t658
-            - 2.0 * s8_10 * t664 - 2.0 * s9_10 * t670 - 2.0 * s10_10 * t676
-            - 2.0 * s10_11 * t682 - 2.0 * s10_12 * t688 + s8_10 * t773 + s9_10 * t774
-            + s10_10 * t777 + s10_11 * t778 + s10_12 * t779,
-        s7_10 * t780 - s4_11 - s5_10 - s7_10 * t659 - s8_10 * t665 - s9_10 * t671
-            - s10_10 * t677 - s10_11 * t683 - s10_12 * t689 - s7_11 * t658 - s8_11 * t664
-            - s9_11 * t670 - s10_11 * t676 - s11_11 * t682 - s11_12 * t688 + s8_10 * t781
-            + s9_10 * t782 + s10_10 * t783 + s10_11 * t785 + s10_12 * t786,
-        s7_10 * t787 - s4_12 - s6_10 - s7_10 * t660 - s8_10 * t666 - s9_10 * t672
-            - s10_10 * t678 - s10_11 * t684 - s10_12 * t690 - s7_12 * t658 - s8_12 * t664
-            - s9_12 * t670 - s10_12 * t676 - s11_12 * t682 - s12_12 * t688 + s8_10 * t788
-            + s9_10 * t789 + s10_10 * t790 + s10_11 * t791 + s10_12 * t792,
-        s7_11 * t780 - 2.0 * s5_11 - p.q_weight[10] - 2.0 * s7_11 * t659
-            - 2.0 * s8_11 * t665 - 2.0 * s9_11 * t671 - 2.0 * s10_11 * t677
-            - 2.0 * s11_11 * t683 - 2.0 * s11_12 * t689 + s8_11 * t781 + s9_11 * t782
-            + s10_11 * t783 + s11_11 * t785 + s11_12 * t786,
-        s7_11 * t787 - s5_12 - s6_11 - s7_11 * t660 - s8_11 * t666 - s9_11 * t672
-            - s10_11 * t678 - s11_11 * t684 - s11_12 * t690 - s7_12 * t659 - s8_12 * t665
-            - s9_12 * t671 - s10_12 * t677 - s11_12 * t683 - s12_12 * t689 + s8_11 * t788
-            + s9_11 * t789 + s10_11 * t790 + s11_11 * t791 + s11_12 * t792,
-        s7_12 * t787 - 2.0 * s6_12 - p.q_weight[11] - 2.0 * s7_12 * t660
-            - 2.0 * s8_12 * t666 - 2.0 * s9_12 * t672 - 2.0 * s10_12 * t678
-            - 2.0 * s11_12 * t684 - 2.0 * s12_12 * t690 + s8_12 * t788 + s9_12 * t789
-            + s10_12 * t790 + s11_12 * t791 + s12_12 * t792,
+        t379 * t394 * t394 - p.q_weight[0] + t380 * t393 * t393 + t381 * t392 * t392
+            + t382 * t391 * t391 + t383 * t390 * t390 + t384 * t389 * t389,
+        t379 * t394 * t404 + t380 * t393 * t403 + t381 * t392 * t402 + t382 * t391 * t401
+            + t383 * t390 * t400 + t384 * t389 * t399,
+        t379 * t394 * t414 + t380 * t393 * t413 + t381 * t392 * t412 + t382 * t391 * t411
+            + t383 * t390 * t410 + t384 * t389 * t409,
+        t379 * t394 * t424 + t380 * t393 * t423 + t381 * t392 * t422 + t382 * t391 * t421
+            + t383 * t390 * t420 + t384 * t389 * t419,
+        t379 * t394 * t434 + t380 * t393 * t433 + t381 * t392 * t432 + t382 * t391 * t431
+            + t383 * t390 * t430 + t384 * t389 * t429,
+        t379 * t394 * t444 + t380 * t393 * t443 + t381 * t392 * t442 + t382 * t391 * t441
+            + t383 * t390 * t440 + t384 * t389 * t439,
+        t266 * t394 - s1_1 + t286 * t393 + t311 * t392 + t324 * t391 + t334 * t390
+            + t346 * t389 + t379 * t394 * t454 + t380 * t393 * t453 + t381 * t392 * t452
+            + t382 * t391 * t451 + t383 * t390 * t450 + t384 * t389 * t449,
+        t271 * t394 - s1_2 + t290 * t393 + t313 * t392 + t325 * t391 + t337 * t390
+            + t349 * t389 + t379 * t394 * t464 + t380 * t393 * t463 + t381 * t392 * t462
+            + t382 * t391 * t461 + t383 * t390 * t460 + t384 * t389 * t459,
+        t275 * t394 - s1_3 + t293 * t393 + t314 * t392 + t326 * t391 + t338 * t390
+            + t350 * t389 + t379 * t394 * t474 + t380 * t393 * t473 + t381 * t392 * t472
+            + t382 * t391 * t471 + t383 * t390 * t470 + t384 * t389 * t469,
+        t278 * t394 - s1_4 + t294 * t393 + t317 * t392 + t327 * t391 + t339 * t390
+            + t351 * t389 + t379 * t394 * t484 + t380 * t393 * t483 + t381 * t392 * t482
+            + t382 * t391 * t481 + t383 * t390 * t480 + t384 * t389 * t479,
+        t280 * t394 - s1_5 + t301 * t393 + t318 * t392 + t328 * t391 + dq6 * t340 * t390
+            + t352 * t389 + t379 * t394 * t494 + t380 * t393 * t493 + t381 * t392 * t492
+            + t382 * t391 * t491 + t383 * t390 * t490 + t384 * t389 * t489,
+        t281 * t394 - s1_6 + t306 * t393 + t319 * t392 + t329 * t391 + t341 * t390
+            + t379 * t394 * t504 + t380 * t393 * t503 + t381 * t392 * t502
+            + t382 * t391 * t501 + t383 * t390 * t500 + t384 * t389 * t499,
+        t379 * t404 * t404 - p.q_weight[1] + t380 * t403 * t403 + t381 * t402 * t402
+            + t382 * t401 * t401 + t383 * t400 * t400 + t384 * t399 * t399,
+        t379 * t404 * t414 + t380 * t403 * t413 + t381 * t402 * t412 + t382 * t401 * t411
+            + t383 * t400 * t410 + t384 * t399 * t409,
+        t379 * t404 * t424 + t380 * t403 * t423 + t381 * t402 * t422 + t382 * t401 * t421
+            + t383 * t400 * t420 + t384 * t399 * t419,
+        t379 * t404 * t434 + t380 * t403 * t433 + t381 * t402 * t432 + t382 * t401 * t431
+            + t383 * t400 * t430 + t384 * t399 * t429,
+        t379 * t404 * t444 + t380 * t403 * t443 + t381 * t402 * t442 + t382 * t401 * t441
+            + t383 * t400 * t440 + t384 * t399 * t439,
+        t266 * t404 - s1_2 + t286 * t403 + t311 * t402 + t324 * t401 + t334 * t400
+            + t346 * t399 + t379 * t404 * t454 + t380 * t403 * t453 + t381 * t402 * t452
+            + t382 * t401 * t451 + t383 * t400 * t450 + t384 * t399 * t449,
+        t271 * t404 - s2_2 + t290 * t403 + t313 * t402 + t325 * t401 + t337 * t400
+            + t349 * t399 + t379 * t404 * t464 + t380 * t403 * t463 + t381 * t402 * t462
+            + t382 * t401 * t461 + t383 * t400 * t460 + t384 * t399 * t459,
+        t275 * t404 - s2_3 + t293 * t403 + t314 * t402 + t326 * t401 + t338 * t400
+            + t350 * t399 + t379 * t404 * t474 + t380 * t403 * t473 + t381 * t402 * t472
+            + t382 * t401 * t471 + t383 * t400 * t470 + t384 * t399 * t469,
+        t278 * t404 - s2_4 + t294 * t403 + t317 * t402 + t327 * t401 + t339 * t400
+            + t351 * t399 + t379 * t404 * t484 + t380 * t403 * t483 + t381 * t402 * t482
+            + t382 * t401 * t481 + t383 * t400 * t480 + t384 * t399 * t479,
+        t280 * t404 - s2_5 + t301 * t403 + t318 * t402 + t328 * t401 + dq6 * t340 * t400
+            + t352 * t399 + t379 * t404 * t494 + t380 * t403 * t493 + t381 * t402 * t492
+            + t382 * t401 * t491 + t383 * t400 * t490 + t384 * t399 * t489,
+        t281 * t404 - s2_6 + t306 * t403 + t319 * t402 + t329 * t401 + t341 * t400
+            + t379 * t404 * t504 + t380 * t403 * t503 + t381 * t402 * t502
+            + t382 * t401 * t501 + t383 * t400 * t500 + t384 * t399 * t499,
+        t379 * t414 * t414 - p.q_weight[2] + t380 * t413 * t413 + t381 * t412 * t412
+            + t382 * t411 * t411 + t383 * t410 * t410 + t384 * t409 * t409,
+        t379 * t414 * t424 + t380 * t413 * t423 + t381 * t412 * t422 + t382 * t411 * t421
+            + t383 * t410 * t420 + t384 * t409 * t419,
+        t379 * t414 * t434 + t380 * t413 * t433 + t381 * t412 * t432 + t382 * t411 * t431
+            + t383 * t410 * t430 + t384 * t409 * t429,
+        t379 * t414 * t444 + t380 * t413 * t443 + t381 * t412 * t442 + t382 * t411 * t441
+            + t383 * t410 * t440 + t384 * t409 * t439,
+        t266 * t414 - s1_3 + t286 * t413 + t311 * t412 + t324 * t411 + t334 * t410
+            + t346 * t409 + t379 * t414 * t454 + t380 * t413 * t453 + t381 * t412 * t452
+            + t382 * t411 * t451 + t383 * t410 * t450 + t384 * t409 * t449,
+        t271 * t414 - s2_3 + t290 * t413 + t313 * t412 + t325 * t411 + t337 * t410
+            + t349 * t409 + t379 * t414 * t464 + t380 * t413 * t463 + t381 * t412 * t462
+            + t382 * t411 * t461 + t383 * t410 * t460 + t384 * t409 * t459,
+        t275 * t414 - s3_3 + t293 * t413 + t314 * t412 + t326 * t411 + t338 * t410
+            + t350 * t409 + t379 * t414 * t474 + t380 * t413 * t473 + t381 * t412 * t472
+            + t382 * t411 * t471 + t383 * t410 * t470 + t384 * t409 * t469,
+        t278 * t414 - s3_4 + t294 * t413 + t317 * t412 + t327 * t411 + t339 * t410
+            + t351 * t409 + t379 * t414 * t484 + t380 * t413 * t483 + t381 * t412 * t482
+            + t382 * t411 * t481 + t383 * t410 * t480 + t384 * t409 * t479,
+        t280 * t414 - s3_5 + t301 * t413 + t318 * t412 + t328 * t411 + dq6 * t340 * t410
+            + t352 * t409 + t379 * t414 * t494 + t380 * t413 * t493 + t381 * t412 * t492
+            + t382 * t411 * t491 + t383 * t410 * t490 + t384 * t409 * t489,
+        t281 * t414 - s3_6 + t306 * t413 + t319 * t412 + t329 * t411 + t341 * t410
+            + t379 * t414 * t504 + t380 * t413 * t503 + t381 * t412 * t502
+            + t382 * t411 * t501 + t383 * t410 * t500 + t384 * t409 * t499,
+        t379 * t424 * t424 - p.q_weight[3] + t380 * t423 * t423 + t381 * t422 * t422
+            + t382 * t421 * t421 + t383 * t420 * t420 + t384 * t419 * t419,
+        t379 * t424 * t434 + t380 * t423 * t433 + t381 * t422 * t432 + t382 * t421 * t431
+            + t383 * t420 * t430 + t384 * t419 * t429,
+        t379 * t424 * t444 + t380 * t423 * t443 + t381 * t422 * t442 + t382 * t421 * t441
+            + t383 * t420 * t440 + t384 * t419 * t439,
+        t266 * t424 - s1_4 + t286 * t423 + t311 * t422 + t324 * t421 + t334 * t420
+            + t346 * t419 + t379 * t424 * t454 + t380 * t423 * t453 + t381 * t422 * t452
+            + t382 * t421 * t451 + t383 * t420 * t450 + t384 * t419 * t449,
+        t271 * t424 - s2_4 + t290 * t423 + t313 * t422 + t325 * t421 + t337 * t420
+            + t349 * t419 + t379 * t424 * t464 + t380 * t423 * t463 + t381 * t422 * t462
+            + t382 * t421 * t461 + t383 * t420 * t460 + t384 * t419 * t459,
+        t275 * t424 - s3_4 + t293 * t423 + t314 * t422 + t326 * t421 + t338 * t420
+            + t350 * t419 + t379 * t424 * t474 + t380 * t423 * t473 + t381 * t422 * t472
+            + t382 * t421 * t471 + t383 * t420 * t470 + t384 * t419 * t469,
+        t278 * t424 - s4_4 + t294 * t423 + t317 * t422 + t327 * t421 + t339 * t420
+            + t351 * t419 + t379 * t424 * t484 + t380 * t423 * t483 + t381 * t422 * t482
+            + t382 * t421 * t481 + t383 * t420 * t480 + t384 * t419 * t479,
+        t280 * t424 - s4_5 + t301 * t423 + t318 * t422 + t328 * t421 + dq6 * t340 * t420
+            + t352 * t419 + t379 * t424 * t494 + t380 * t423 * t493 + t381 * t422 * t492
+            + t382 * t421 * t491 + t383 * t420 * t490 + t384 * t419 * t489,
+        t281 * t424 - s4_6 + t306 * t423 + t319 * t422 + t329 * t421 + t341 * t420
+            + t379 * t424 * t504 + t380 * t423 * t503 + t381 * t422 * t502
+            + t382 * t421 * t501 + t383 * t420 * t500 + t384 * t419 * t499,
+        t379 * t434 * t434 - p.q_weight[4] + t380 * t433 * t433 + t381 * t432 * t432
+            + t382 * t431 * t431 + t383 * t430 * t430 + t384 * t429 * t429,
+        t379 * t434 * t444 + t380 * t433 * t443 + t381 * t432 * t442 + t382 * t431 * t441
+            + t383 * t430 * t440 + t384 * t429 * t439,
+        t266 * t434 - s1_5 + t286 * t433 + t311 * t432 + t324 * t431 + t334 * t430
+            + t346 * t429 + t379 * t434 * t454 + t380 * t433 * t453 + t381 * t432 * t452
+            + t382 * t431 * t451 + t383 * t430 * t450 + t384 * t429 * t449,
+        t271 * t434 - s2_5 + t290 * t433 + t313 * t432 + t325 * t431 + t337 * t430
+            + t349 * t429 + t379 * t434 * t464 + t380 * t433 * t463 + t381 * t432 * t462
+            + t382 * t431 * t461 + t383 * t430 * t460 + t384 * t429 * t459,
+        t275 * t434 - s3_5 + t293 * t433 + t314 * t432 + t326 * t431 + t338 * t430
+            + t350 * t429 + t379 * t434 * t474 + t380 * t433 * t473 + t381 * t432 * t472
+            + t382 * t431 * t471 + t383 * t430 * t470 + t384 * t429 * t469,
+        t278 * t434 - s4_5 + t294 * t433 + t317 * t432 + t327 * t431 + t339 * t430
+            + t351 * t429 + t379 * t434 * t484 + t380 * t433 * t483 + t381 * t432 * t482
+            + t382 * t431 * t481 + t383 * t430 * t480 + t384 * t429 * t479,
+        t280 * t434 - s5_5 + t301 * t433 + t318 * t432 + t328 * t431 + dq6 * t340 * t430
+            + t352 * t429 + t379 * t434 * t494 + t380 * t433 * t493 + t381 * t432 * t492
+            + t382 * t431 * t491 + t383 * t430 * t490 + t384 * t429 * t489,
+        t281 * t434 - s5_6 + t306 * t433 + t319 * t432 + t329 * t431 + t341 * t430
+            + t379 * t434 * t504 + t380 * t433 * t503 + t381 * t432 * t502
+            + t382 * t431 * t501 + t383 * t430 * t500 + t384 * t429 * t499,
+        t379 * t444 * t444 - p.q_weight[5] + t380 * t443 * t443 + t381 * t442 * t442
+            + t382 * t441 * t441 + t383 * t440 * t440 + t384 * t439 * t439,
+        t266 * t444 - s1_6 + t286 * t443 + t311 * t442 + t324 * t441 + t334 * t440
+            + t346 * t439 + t379 * t444 * t454 + t380 * t443 * t453 + t381 * t442 * t452
+            + t382 * t441 * t451 + t383 * t440 * t450 + t384 * t439 * t449,
+        t271 * t444 - s2_6 + t290 * t443 + t313 * t442 + t325 * t441 + t337 * t440
+            + t349 * t439 + t379 * t444 * t464 + t380 * t443 * t463 + t381 * t442 * t462
+            + t382 * t441 * t461 + t383 * t440 * t460 + t384 * t439 * t459,
+        t275 * t444 - s3_6 + t293 * t443 + t314 * t442 + t326 * t441 + t338 * t440
+            + t350 * t439 + t379 * t444 * t474 + t380 * t443 * t473 + t381 * t442 * t472
+            + t382 * t441 * t471 + t383 * t440 * t470 + t384 * t439 * t469,
+        t278 * t444 - s4_6 + t294 * t443 + t317 * t442 + t327 * t441 + t339 * t440
+            + t351 * t439 + t379 * t444 * t484 + t380 * t443 * t483 + t381 * t442 * t482
+            + t382 * t441 * t481 + t383 * t440 * t480 + t384 * t439 * t479,
+        t280 * t444 - s5_6 + t301 * t443 + t318 * t442 + t328 * t441 + dq6 * t340 * t440
+            + t352 * t439 + t379 * t444 * t494 + t380 * t443 * t493 + t381 * t442 * t492
+            + t382 * t441 * t491 + t383 * t440 * t490 + t384 * t439 * t489,
+        t281 * t444 - s6_6 + t306 * t443 + t319 * t442 + t329 * t441 + t341 * t440
+            + t379 * t444 * t504 + t380 * t443 * t503 + t381 * t442 * t502
+            + t382 * t441 * t501 + t383 * t440 * t500 + t384 * t439 * t499,
+        2.0 * t266 * t454 - 2.0 * s1_7 - p.q_weight[6] + 2.0 * t286 * t453
+            + 2.0 * t311 * t452 + 2.0 * t324 * t451 + 2.0 * t334 * t450
+            + 2.0 * t346 * t449 + t379 * t454 * t454 + t380 * t453 * t453
+            + t381 * t452 * t452 + t382 * t451 * t451 + t383 * t450 * t450
+            + t384 * t449 * t449,
+        t271 * t454 - s1_8 - s2_7 + t290 * t453 + t313 * t452 + t325 * t451 + t337 * t450
+            + t349 * t449 + t266 * t464 + t286 * t463 + t311 * t462 + t324 * t461
+            + t334 * t460 + t346 * t459 + t379 * t454 * t464 + t380 * t453 * t463
+            + t381 * t452 * t462 + t382 * t451 * t461 + t383 * t450 * t460
+            + t384 * t449 * t459,
+        t275 * t454 - s1_9 - s3_7 + t293 * t453 + t314 * t452 + t326 * t451 + t338 * t450
+            + t350 * t449 + t266 * t474 + t286 * t473 + t311 * t472 + t324 * t471
+            + t334 * t470 + t346 * t469 + t379 * t454 * t474 + t380 * t453 * t473
+            + t381 * t452 * t472 + t382 * t451 * t471 + t383 * t450 * t470
+            + t384 * t449 * t469,
+        t278 * t454 - s1_10 - s4_7 + t294 * t453 + t317 * t452 + t327 * t451
+            + t339 * t450 + t351 * t449 + t266 * t484 + t286 * t483 + t311 * t482
+            + t324 * t481 + t334 * t480 + t346 * t479 + t379 * t454 * t484
+            + t380 * t453 * t483 + t381 * t452 * t482 + t382 * t451 * t481
+            + t383 * t450 * t480 + t384 * t449 * t479,
+        t280 * t454 - s1_11 - s5_7 + t301 * t453 + t318 * t452 + t328 * t451
+            + dq6 * t340 * t450 + t352 * t449 + t266 * t494 + t286 * t493 + t311 * t492
+            + t324 * t491 + t334 * t490 + t346 * t489 + t379 * t454 * t494
+            + t380 * t453 * t493 + t381 * t452 * t492 + t382 * t451 * t491
+            + t383 * t450 * t490 + t384 * t449 * t489,
+        t281 * t454 - s1_12 - s6_7 + t306 * t453 + t319 * t452 + t329 * t451
+            + t341 * t450 + t266 * t504 + t286 * t503 + t311 * t502 + t324 * t501
+            + t334 * t500 + t346 * t499 + t379 * t454 * t504 + t380 * t453 * t503
+            + t381 * t452 * t502 + t382 * t451 * t501 + t383 * t450 * t500
+            + t384 * t449 * t499,
+        2.0 * t271 * t464 - 2.0 * s2_8 - p.q_weight[7] + 2.0 * t290 * t463
+            + 2.0 * t313 * t462 + 2.0 * t325 * t461 + 2.0 * t337 * t460
+            + 2.0 * t349 * t459 + t379 * t464 * t464 + t380 * t463 * t463
+            + t381 * t462 * t462 + t382 * t461 * t461 + t383 * t460 * t460
+            + t384 * t459 * t459,
+        t275 * t464 - s2_9 - s3_8 + t293 * t463 + t314 * t462 + t326 * t461 + t338 * t460
+            + t350 * t459 + t271 * t474 + t290 * t473 + t313 * t472 + t325 * t471
+            + t337 * t470 + t349 * t469 + t379 * t464 * t474 + t380 * t463 * t473
+            + t381 * t462 * t472 + t382 * t461 * t471 + t383 * t460 * t470
+            + t384 * t459 * t469,
+        t278 * t464 - s2_10 - s4_8 + t294 * t463 + t317 * t462 + t327 * t461
+            + t339 * t460 + t351 * t459 + t271 * t484 + t290 * t483 + t313 * t482
+            + t325 * t481 + t337 * t480 + t349 * t479 + t379 * t464 * t484
+            + t380 * t463 * t483 + t381 * t462 * t482 + t382 * t461 * t481
+            + t383 * t460 * t480 + t384 * t459 * t479,
+        t280 * t464 - s2_11 - s5_8 + t301 * t463 + t318 * t462 + t328 * t461
+            + dq6 * t340 * t460 + t352 * t459 + t271 * t494 + t290 * t493 + t313 * t492
+            + t325 * t491 + t337 * t490 + t349 * t489 + t379 * t464 * t494
+            + t380 * t463 * t493 + t381 * t462 * t492 + t382 * t461 * t491
+            + t383 * t460 * t490 + t384 * t459 * t489,
+        t281 * t464 - s2_12 - s6_8 + t306 * t463 + t319 * t462 + t329 * t461
+            + t341 * t460 + t271 * t504 + t290 * t503 + t313 * t502 + t325 * t501
+            + t337 * t500 + t349 * t499 + t379 * t464 * t504 + t380 * t463 * t503
+            + t381 * t462 * t502 + t382 * t461 * t501 + t383 * t460 * t500
+            + t384 * t459 * t499,
+        2.0 * t275 * t474 - 2.0 * s3_9 - p.q_weight[8] + 2.0 * t293 * t473
+            + 2.0 * t314 * t472 + 2.0 * t326 * t471 + 2.0 * t338 * t470
+            + 2.0 * t350 * t469 + t379 * t474 * t474 + t380 * t473 * t473
+            + t381 * t472 * t472 + t382 * t471 * t471 + t383 * t470 * t470
+            + t384 * t469 * t469,
+        t278 * t474 - s3_10 - s4_9 + t294 * t473 + t317 * t472 + t327 * t471
+            + t339 * t470 + t351 * t469 + t275 * t484 + t293 * t483 + t314 * t482
+            + t326 * t481 + t338 * t480 + t350 * t479 + t379 * t474 * t484
+            + t380 * t473 * t483 + t381 * t472 * t482 + t382 * t471 * t481
+            + t383 * t470 * t480 + t384 * t469 * t479,
+        t280 * t474 - s3_11 - s5_9 + t301 * t473 + t318 * t472 + t328 * t471
+            + dq6 * t340 * t470 + t352 * t469 + t275 * t494 + t293 * t493 + t314 * t492
+            + t326 * t491 + t338 * t490 + t350 * t489 + t379 * t474 * t494
+            + t380 * t473 * t493 + t381 * t472 * t492 + t382 * t471 * t491
+            + t383 * t470 * t490 + t384 * t469 * t489,
+        t281 * t474 - s3_12 - s6_9 + t306 * t473 + t319 * t472 + t329 * t471
+            + t341 * t470 + t275 * t504 + t293 * t503 + t314 * t502 + t326 * t501
+            + t338 * t500 + t350 * t499 + t379 * t474 * t504 + t380 * t473 * t503
+            + t381 * t472 * t502 + t382 * t471 * t501 + t383 * t470 * t500
+            + t384 * t469 * t499,
+        2.0 * t278 * t484 - 2.0 * s4_10 - p.q_weight[9] + 2.0 * t294 * t483
+            + 2.0 * t317 * t482 + 2.0 * t327 * t481 + 2.0 * t339 * t480
+            + 2.0 * t351 * t479 + t379 * t484 * t484 + t380 * t483 * t483
+            + t381 * t482 * t482 + t382 * t481 * t481 + t383 * t480 * t480
+            + t384 * t479 * t479,
+        t280 * t484 - s4_11 - s5_10 + t301 * t483 + t318 * t482 + t328 * t481
+            + dq6 * t340 * t480 + t352 * t479 + t278 * t494 + t294 * t493 + t317 * t492
+            + t327 * t491 + t339 * t490 + t351 * t489 + t379 * t484 * t494
+            + t380 * t483 * t493 + t381 * t482 * t492 + t382 * t481 * t491
+            + t383 * t480 * t490 + t384 * t479 * t489,
+        t281 * t484 - s4_12 - s6_10 + t306 * t483 + t319 * t482 + t329 * t481
+            + t341 * t480 + t278 * t504 + t294 * t503 + t317 * t502 + t327 * t501
+            + t339 * t500 + t351 * t499 + t379 * t484 * t504 + t380 * t483 * t503
+            + t381 * t482 * t502 + t382 * t481 * t501 + t383 * t480 * t500
+            + t384 * t479 * t499,
+        2.0 * t280 * t494 - 2.0 * s5_11 - p.q_weight[10] + 2.0 * t301 * t493
+            + 2.0 * t318 * t492 + 2.0 * t328 * t491 + 2.0 * dq6 * t340 * t490
+            + 2.0 * t352 * t489 + t379 * t494 * t494 + t380 * t493 * t493
+            + t381 * t492 * t492 + t382 * t491 * t491 + t383 * t490 * t490
+            + t384 * t489 * t489,
+        t281 * t494 - s5_12 - s6_11 + t306 * t493 + t319 * t492 + t329 * t491
+            + t341 * t490 + t280 * t504 + t301 * t503 + t318 * t502 + t328 * t501
+            + dq6 * t340 * t500 + t352 * t499 + t379 * t494 * t504 + t380 * t493 * t503
+            + t381 * t492 * t502 + t382 * t491 * t501 + t383 * t490 * t500
+            + t384 * t489 * t499,
+        2.0 * t281 * t504 - 2.0 * s6_12 - p.q_weight[11] + 2.0 * t306 * t503
+            + 2.0 * t319 * t502 + 2.0 * t329 * t501 + 2.0 * t341 * t500
+            + t379 * t504 * t504 + t380 * t503 * t503 + t381 * t502 * t502
+            + t382 * t501 * t501 + t383 * t500 * t500 + t384 * t499 * t499,
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -4505,279 +3104,227 @@ pub fn control(
     let t7 = q5.sin();
     let t8 = q6.cos();
     let t9 = q6.sin();
-    let t10 = -t1 * t2 - t0 * t3;
-    let t11 = p.o3z * t0;
-    let t12 = t1 * t3 - t0 * t2;
-    let t13 = p.o3z * t1;
-    let t14 = t0 * t3 * t5 - t0 * t2 * t4 + t1 * t2 * t5 + t1 * t3 * t4;
-    let t15 = p.o4z * t1 * t3;
-    let t16 = p.o4z * t0 * t2;
-    let t17 = t11 - t15 + t16;
-    let t18 = t0 * t2 * t5 + t0 * t3 * t4 + t1 * t2 * t4 - t1 * t3 * t5;
-    let t19 = p.o4z * t0 * t3;
-    let t20 = p.o4z * t1 * t2;
-    let t21 = -t13 - t19 - t20;
-    let t22 = p.o3y + p.o5y;
-    let t23 = t0 * t2 * t4 * t7 - t0 * t3 * t5 * t7 - t1 * t2 * t5 * t7
-        - t1 * t3 * t4 * t7;
-    let t24 = p.o2y + p.o3y + p.o5y;
-    let t25 = t0 * t2 * t5 * t6 + t0 * t3 * t4 * t6 + t1 * t2 * t4 * t6
-        - t1 * t3 * t5 * t6;
-    let t26 = t1 * t3 * t5 * t7 - t0 * t2 * t5 * t7 - t0 * t3 * t4 * t7
-        - t1 * t2 * t4 * t7;
-    let t27 = p.o4z * t3 + p.o6z * t2 * t4 - p.o6z * t3 * t5;
-    let t28 = p.o3z + p.o4z * t2 - p.o6z * t3 * t4 - p.o6z * t2 * t5;
-    let t29 = p.o6z * t0 * t2 * t5;
-    let t30 = p.o6z * t0 * t3 * t4;
-    let t31 = p.o6z * t1 * t2 * t4;
-    let t32 = p.o6z * t1 * t3 * t5;
-    let t33 = t11 - t15 + t16 - t29 - t30 - t31 + t32;
-    let t34 = t0 * t2 * t4 * t9 + t0 * t2 * t5 * t6 * t8 + t0 * t3 * t4 * t6 * t8
-        - t0 * t3 * t5 * t9 + t1 * t2 * t4 * t6 * t8 - t1 * t2 * t5 * t9
-        - t1 * t3 * t4 * t9 - t1 * t3 * t5 * t6 * t8;
-    let t35 = t0 * t2 * t5 * t6 * t9 - t0 * t2 * t4 * t8 + t0 * t3 * t4 * t6 * t9
-        + t0 * t3 * t5 * t8 + t1 * t2 * t4 * t6 * t9 + t1 * t2 * t5 * t8
-        + t1 * t3 * t4 * t8 - t1 * t3 * t5 * t6 * t9;
-    let t36 = p.o6z * t0 * t3 * t5 - t13 - t19 - t20 - p.o6z * t0 * t2 * t4
-        + p.o6z * t1 * t2 * t5 + p.o6z * t1 * t3 * t4;
-    let t37 = p.c3z + p.o3z * t2;
-    let t38 = p.o2y * t0 * t3 + p.o2y * t1 * t2 + p.o3y * t0 * t3 + p.o3y * t1 * t2;
-    let t39 = t11 + p.c3z * t0 * t2 - p.c3z * t1 * t3;
-    let t40 = p.o2y * t1 * t3 - p.o2y * t0 * t2 - p.o3y * t0 * t2 + p.o3y * t1 * t3;
-    let t41 = -p.o3z * t2 * t5 - p.o3z * t3 * t4 - p.o4z * t5;
-    let t42 = p.o2y * t0 * t2 * t4 - p.o2y * t0 * t3 * t5 - p.o2y * t1 * t2 * t5
-        - p.o2y * t1 * t3 * t4 + p.o3y * t0 * t2 * t4 - p.o3y * t0 * t3 * t5
-        - p.o3y * t1 * t2 * t5 - p.o3y * t1 * t3 * t4;
-    let t43 = p.o2y * t0 * t2 * t5 + p.o2y * t0 * t3 * t4 + p.o2y * t1 * t2 * t4
-        - p.o2y * t1 * t3 * t5 + p.o3y * t0 * t2 * t5 + p.o3y * t0 * t3 * t4
-        + p.o3y * t1 * t2 * t4 - p.o3y * t1 * t3 * t5;
-    let t44 = p.o3z * t2 * t4 - p.o3z * t3 * t5 + p.o4z * t4;
-    let t45 = t44 * t44;
-    let t46 = p.o4z * t4 * t44;
-    let t47 = t17
-        * (t0 * t3 * t5 * t6 - t0 * t2 * t4 * t6 + t1 * t2 * t5 * t6 + t1 * t3 * t4 * t6)
-        + t7 * t24 + t21 * t25;
-    let t48 = t6 * t24;
-    let t49 = t17 * t23 + t48 + t21 * t26;
-    let t50 = t26 * t41 - t14 * t49;
-    let t51 = t14 * t47 - t25 * t41;
-    let t52 = t25 * t49 - t26 * t47;
-    let t53 = p.o3y * t6 + p.o3z * t2 * t4 * t7 - p.o3z * t3 * t5 * t7 + p.o4z * t4 * t7
-        + p.o5y * t6;
-    let t54 = -p.o3z * t2 * t5 * t6 - p.o3z * t3 * t4 * t6 - p.o4z * t5 * t6;
-    let t55 = p.o4z * t5 * t7;
-    let t56 = p.o3z * t2 * t5 * t7 + p.o3z * t3 * t4 * t7 + t55;
-    let t57 = p.i5xx * t7 * t25;
-    let t58 = p.i5yy * t6 * t26;
-    let t59 = p.i5xx * t7 * t7;
-    let t60 = p.i5yy * t6 * t6;
-    let t61 = (t0 * t2 * t5 * t9 - t0 * t2 * t4 * t6 * t8 + t0 * t3 * t4 * t9
-        + t0 * t3 * t5 * t6 * t8 + t1 * t2 * t4 * t9 + t1 * t2 * t5 * t6 * t8
-        + t1 * t3 * t4 * t6 * t8 - t1 * t3 * t5 * t9) * t33 + t7 * t8 * t24 + t34 * t36;
-    let t62 = t48 + t23 * t33 + t26 * t36;
-    let t63 = (t0 * t3 * t5 * t6 * t9 - t0 * t2 * t4 * t6 * t9 - t0 * t2 * t5 * t8
-        - t0 * t3 * t4 * t8 - t1 * t2 * t4 * t8 + t1 * t2 * t5 * t6 * t9
-        + t1 * t3 * t4 * t6 * t9 + t1 * t3 * t5 * t8) * t33 + t7 * t9 * t24 + t35 * t36;
-    let t64 = t26 * t63 - t35 * t62;
-    let t65 = t35 * t61 - t34 * t63;
-    let t66 = t34 * t62 - t26 * t61;
-    let t67 = (t3 * t5 * t9 - t2 * t4 * t9 - t2 * t5 * t6 * t8 - t3 * t4 * t6 * t8) * t27
-        + t7 * t8 * t22
-        + (t2 * t5 * t9 - t2 * t4 * t6 * t8 + t3 * t4 * t9 + t3 * t5 * t6 * t8) * t28;
-    let t68 = (t2 * t4 * t8 - t2 * t5 * t6 * t9 - t3 * t4 * t6 * t9 - t3 * t5 * t8) * t27
-        + t7 * t9 * t22
-        + (t3 * t5 * t6 * t9 - t2 * t4 * t6 * t9 - t2 * t5 * t8 - t3 * t4 * t8) * t28;
-    let t69 = t6 * t68 - t7 * t9 * t53;
-    let t70 = t7 * t9 * t67 - t7 * t8 * t68;
-    let t71 = t7 * t8 * t53 - t6 * t67;
-    let t72 = p.o6z * t6 * t8 - p.o4z * t4 * t9 - p.o4z * t5 * t6 * t8;
-    let t73 = t55 - p.o6z * t7;
-    let t74 = p.o4z * t4 * t8 - p.o4z * t5 * t6 * t9 + p.o6z * t6 * t9;
-    let t75 = p.i6yy * t6;
-    let t76 = p.i6xx * t7 * t8 * t34;
-    let t77 = p.i6yy * t6 * t26;
-    let t78 = p.i6zz * t7 * t9 * t35;
-    let t79 = p.i6xx * t7 * t7 * t8 * t8;
-    let t80 = p.i6yy * t6 * t6;
-    let t81 = p.i6zz * t7 * t7 * t9 * t9;
-    let t82 = p.i6xx * t7 * t8 * t9;
-    let t83 = p.i6zz * t7 * t8 * t9;
-    let t84 = p.o2y * p.m2 * p.c2z * t1 + p.m3 * (t37 * t38 + p.o3z * t3 * t40)
-        + p.m4 * (t41 * t42 + t43 * t44) + p.m5 * (t50 * t54 + t51 * t56 + t44 * t52)
-        + t57 + t58 + p.m6 * (t64 * t69 + t65 * t70 + t66 * t71) + t76 + t77 + t78;
-    let t85 = p.m3 * p.c3z * t38 + p.m4 * (p.o4z * t4 * t43 - p.o4z * t5 * t42) + t57
-        + t58 + p.m5 * (p.o4z * t5 * t7 * t51 - p.o4z * t5 * t6 * t50 + p.o4z * t4 * t52)
-        + t76 + t77 + t78 + p.m6 * (t64 * t72 + t65 * t73 + t66 * t74);
-    let t86 = t57 + t58 + t76 + t77 + t78
-        + p.m6 * (p.o6z * t6 * t8 * t64 - p.o6z * t7 * t65 + p.o6z * t6 * t9 * t66);
-    let t87 = p.i5zz * t14 - p.i6xx * t9 * t34 + p.i6zz * t8 * t35;
-    let t88 = p.i6yy * t1 * t3 * t5 * t7 - p.i6yy * t0 * t2 * t5 * t7
-        - p.i6yy * t0 * t3 * t4 * t7 - p.i6yy * t1 * t2 * t4 * t7;
-    let t89 = p.o4z * p.o6z * p.m6 * t5;
-    let t90 = p.i5yy * t7 * t7;
-    let t91 = p.o6z * p.o6z * p.m6;
-    let t92 = p.i6xx * t7 * t7;
-    let t93 = p.i6xx * t7 * t7 * t9 * t9;
-    let t94 = p.i6yy * t7 * t7;
-    let t95 = t15 - t11 - t16;
-    let t96 = p.g * p.o6z * p.m6 * t0 * t2 * t5;
-    let t97 = p.g * p.o6z * p.m6 * t0 * t3 * t4;
-    let t98 = p.g * p.o6z * p.m6 * t1 * t2 * t4;
-    let t99 = p.g * p.o6z * p.m6 * t1 * t3 * t5;
-    let t100 = p.i1zz
-        + p.m2
-            * (p.o2y * p.o2y * t1 * t1 + p.c2z * p.c2z * t0 * t0
-                + p.o2y * p.o2y * t0 * t0) + p.i2xx * t0 * t0 + p.i2zz * t1 * t1
-        + p.m3 * (t38 * t38 + t39 * t39 + t40 * t40) + p.i3xx * t12 * t12
-        + p.i3zz * t10 * t10 + p.m4 * (t42 * t42 + t17 * t17 + t43 * t43)
-        + p.i4xx * t18 * t18 + p.i4zz * t14 * t14
-        + p.m5 * (t50 * t50 + t51 * t51 + t52 * t52) + p.i5xx * t25 * t25
-        + p.i5yy * t26 * t26 + p.i5zz * t14 * t14
-        + p.m6 * (t64 * t64 + t65 * t65 + t66 * t66) + p.i6xx * t34 * t34
-        + p.i6yy * t26 * t26 + p.i6zz * t35 * t35;
-    let t101 = 1.0 / t100;
-    let t102 = p.i2yy + p.i3yy + p.i4yy + p.m2 * p.c2z * p.c2z
-        + p.m3 * (t37 * t37 + p.o3z * p.o3z * t3 * t3) + p.m4 * (t41 * t41 + t45)
-        + p.m5 * (t45 + t54 * t54 + t56 * t56) + t59 + t60
-        + p.m6 * (t69 * t69 + t70 * t70 + t71 * t71) + t79 + t80 + t81
-        - t84 * t84 * t100 * t101 * t101;
-    let t103 = 1.0 / t102;
-    let t104 = p.i3yy + p.i4yy + p.m3 * p.c3z * t37 + p.m4 * (t46 - p.o4z * t5 * t41)
-        + t59 + t60 + p.m5 * (t46 - p.o4z * t5 * t6 * t54 + p.o4z * t5 * t7 * t56) + t79
-        + t80 + t81 + p.m6 * (t69 * t72 + t70 * t73 + t71 * t74)
-        - t84 * t85 * t100 * t101 * t101;
-    let t105 = p.i4yy + t59 + t60 + t79 + t80 + t81
-        + p.m6 * (p.o6z * t6 * t8 * t69 - p.o6z * t7 * t70 + p.o6z * t6 * t9 * t71)
-        - t84 * t86 * t100 * t101 * t101;
-    let t106 = t83 - t82 - t84 * t87 * t100 * t101 * t101;
-    let t107 = t75 - t84 * t88 * t100 * t101 * t101;
-    let t108 = p.i3yy + p.i4yy + p.i5yy + p.i6yy + p.m3 * p.c3z * p.c3z + t59 + t81
-        - 2.0 * t89 + p.o4z * p.o4z * p.m4 + p.o4z * p.o4z * p.m5 + p.o4z * p.o4z * p.m6
-        - t90 + t91 + t92 - t93 - t94 - t85 * t85 * t100 * t101 * t101
-        - t102 * t103 * t103 * t104 * t104;
-    let t109 = 1.0 / t108;
-    let t110 = p.i4yy + p.i5yy + p.i6yy + t59 + t81 - t89 - t90 + t91 + t92 - t93 - t94
-        - t85 * t86 * t100 * t101 * t101 - t102 * t103 * t103 * t104 * t105;
-    let t111 = t83 - t82 - t85 * t87 * t100 * t101 * t101
-        - t102 * t103 * t103 * t104 * t106;
-    let t112 = t75 - t85 * t88 * t100 * t101 * t101 - t102 * t103 * t103 * t104 * t107;
-    let t113 = p.i4yy + p.i5yy + p.i6yy + t59 + t81 - t90 + t91 + t92 - t93 - t94
-        - t86 * t86 * t100 * t101 * t101 - t102 * t103 * t103 * t105 * t105
-        - t108 * t109 * t109 * t110 * t110;
-    let t114 = 1.0 / t113;
-    let t115 = t83 - t82 - t86 * t87 * t100 * t101 * t101
-        - t102 * t103 * t103 * t105 * t106 - t108 * t109 * t109 * t110 * t111;
-    let t116 = t75 - t86 * t88 * t100 * t101 * t101 - t102 * t103 * t103 * t105 * t107
-        - t108 * t109 * t109 * t110 * t112;
-    let t117 = p.i5zz + p.i6zz + p.i6xx * t9 * t9 - p.i6zz * t9 * t9
-        - t87 * t87 * t100 * t101 * t101 - t102 * t103 * t103 * t106 * t106
-        - t108 * t109 * t109 * t111 * t111 - t113 * t114 * t114 * t115 * t115;
-    let t118 = 1.0 / t117;
-    let t119 = -t87 * t88 * t100 * t101 * t101 - t102 * t103 * t103 * t106 * t107
-        - t108 * t109 * t109 * t111 * t112 - t113 * t114 * t114 * t115 * t116;
-    let t120 = 1.0
-        / (p.i6yy - t88 * t88 * t100 * t101 * t101 - t102 * t103 * t103 * t107 * t107
-            - t108 * t109 * t109 * t112 * t112 - t113 * t114 * t114 * t116 * t116
-            - t117 * t118 * t118 * t119 * t119);
-    let t121 = -t84 * t101;
-    let t122 = -t85 * t101 - t103 * t104 * t121;
-    let t123 = -t103 * t104;
-    let t124 = -t86 * t101 - t103 * t105 * t121 - t109 * t110 * t122;
-    let t125 = -t103 * t105 - t109 * t110 * t123;
-    let t126 = -t109 * t110;
-    let t127 = -t87 * t101 - t103 * t106 * t121 - t109 * t111 * t122
-        - t114 * t115 * t124;
-    let t128 = -t103 * t106 - t109 * t111 * t123 - t114 * t115 * t125;
-    let t129 = -t109 * t111 - t114 * t115 * t126;
-    let t130 = -t114 * t115;
-    let t131 = -t88 * t101 - t103 * t107 * t121 - t109 * t112 * t122 - t114 * t116 * t124
-        - t118 * t119 * t127;
-    let t132 = -t103 * t107 - t109 * t112 * t123 - t114 * t116 * t125
-        - t118 * t119 * t128;
-    let t133 = -t109 * t112 - t114 * t116 * t126 - t118 * t119 * t129;
-    let t134 = -t114 * t116 - t118 * t119 * t130;
-    let t135 = -t118 * t119;
-    let t136 = t103 * t121 + t109 * t122 * t123 + t114 * t124 * t125 + t118 * t127 * t128
-        + t120 * t131 * t132;
-    let t137 = t109 * t122 + t114 * t124 * t126 + t118 * t127 * t129
-        + t120 * t131 * t133;
-    let t138 = t114 * t124 + t118 * t127 * t130 + t120 * t131 * t134;
-    let t139 = t118 * t127 + t120 * t131 * t135;
-    let t140 = t120 * t131;
-    let t141 = t109 * t123 + t114 * t125 * t126 + t118 * t128 * t129
-        + t120 * t132 * t133;
-    let t142 = t114 * t125 + t118 * t128 * t130 + t120 * t132 * t134;
-    let t143 = t118 * t128 + t120 * t132 * t135;
-    let t144 = t120 * t132;
-    let t145 = t114 * t126 + t118 * t129 * t130 + t120 * t133 * t134;
-    let t146 = t118 * t129 + t120 * t133 * t135;
-    let t147 = t120 * t133;
-    let t148 = t118 * t130 + t120 * t134 * t135;
-    let t149 = t120 * t134;
-    let t150 = t120 * t135;
-    let t151 = q1 - x_ref[0];
-    let t152 = q2 - x_ref[1];
-    let t153 = q3 - x_ref[2];
-    let t154 = q4 - x_ref[3];
-    let t155 = q5 - x_ref[4];
-    let t156 = q6 - x_ref[5];
-    let t157 = dq1 - x_ref[6];
-    let t158 = dq2 - x_ref[7];
-    let t159 = dq3 - x_ref[8];
-    let t160 = dq4 - x_ref[9];
-    let t161 = dq5 - x_ref[10];
-    let t162 = dq6 - x_ref[11];
-    let t163 = s1_7 * t151 + s2_7 * t152 + s3_7 * t153 + s4_7 * t154 + s5_7 * t155
-        + s6_7 * t156 + s7_7 * t157 + s7_8 * t158 + s7_9 * t159 + s7_10 * t160
-        + s7_11 * t161 + s7_12 * t162;
-    let t164 = s1_8 * t151 + s2_8 * t152 + s3_8 * t153 + s4_8 * t154 + s5_8 * t155
-        + s6_8 * t156 + s7_8 * t157 + s8_8 * t158 + s8_9 * t159 + s8_10 * t160
-        + s8_11 * t161 + s8_12 * t162;
-    let t165 = s1_9 * t151 + s2_9 * t152 + s3_9 * t153 + s4_9 * t154 + s5_9 * t155
-        + s6_9 * t156 + s7_9 * t157 + s8_9 * t158 + s9_9 * t159 + s9_10 * t160
-        + s9_11 * t161 + s9_12 * t162;
-    let t166 = s1_10 * t151 + s2_10 * t152 + s3_10 * t153 + s4_10 * t154 + s5_10 * t155
-        + s6_10 * t156 + s7_10 * t157 + s8_10 * t158 + s9_10 * t159 + s10_10 * t160
-        + s10_11 * t161 + s10_12 * t162;
-    let t167 = s1_11 * t151 + s2_11 * t152 + s3_11 * t153 + s4_11 * t154 + s5_11 * t155
-        + s6_11 * t156 + s7_11 * t157 + s8_11 * t158 + s9_11 * t159 + s10_11 * t160
-        + s11_11 * t161 + s11_12 * t162;
-    let t168 = s1_12 * t151 + s2_12 * t152 + s3_12 * t153 + s4_12 * t154 + s5_12 * t155
-        + s6_12 * t156 + s7_12 * t157 + s8_12 * t158 + s9_12 * t159 + s10_12 * t160
-        + s11_12 * t161 + s12_12 * t162;
+    let t10 = t2 * t5;
+    let t11 = t3 * t4;
+    let t12 = -t10 - t11;
+    let t13 = t2 * t4;
+    let t14 = t3 * t5;
+    let t15 = t13 - t14;
+    let t16 = t14 - t13;
+    let t17 = p.o2y + p.o3y + p.o5y;
+    let t18 = t5 * t6 * t8;
+    let t19 = t4 * t9;
+    let t20 = -t18 - t19;
+    let t21 = t4 * t6 * t8;
+    let t22 = t5 * t9;
+    let t23 = t22 - t21;
+    let t24 = p.m2 * p.c2z * p.c2z;
+    let t25 = p.o3z * t2;
+    let t26 = p.m3 * p.c3z * p.c3z;
+    let t27 = p.o4z * t5;
+    let t28 = p.i6yy * t6;
+    let t29 = p.i6xx * t9 * t9;
+    let t30 = p.o6z * p.o6z * p.m6;
+    let t31 = t9 * t9;
+    let t32 = p.i6zz * t9 * t9;
+    let t33 = 1.0 - t31;
+    let t34 = p.i5xx - p.i5yy - p.i6yy + t32 + p.i6xx * t33;
+    let t35 = t7 * t7 * t34;
+    let t36 = 2.0 * t31 - 1.0;
+    let t37 = p.i6xx * t36;
+    let t38 = 1.0 - 2.0 * t31;
+    let t39 = p.i6zz * t38;
+    let t40 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t30 + t35 + t37 + t39;
+    let t41 = t5 * t40;
+    let t42 = p.i6zz - p.i6xx;
+    let t43 = t4 * t6 * t8 * t9 * t42;
+    let t44 = p.o4z * p.o6z * p.m6;
+    let t45 = t41 + 2.0 * t43 + t44;
+    let t46 = p.i6xx - p.i6zz;
+    let t47 = t4 * t40 + 2.0 * t5 * t6 * t8 * t9 * t46;
+    let t48 = p.i5yy - p.i5xx + p.i6yy - t32 + p.i6xx * (t31 - 1.0);
+    let t49 = t7 * t7 * t48;
+    let t50 = p.i6xx * t38;
+    let t51 = p.i6zz * t36;
+    let t52 = p.i4xx - p.i4zz + p.i5xx - p.i5zz + t30 + t49 + t50 + t51;
+    let t53 = t5 * t52;
+    let t54 = t4 * t6 * t8 * t9 * t46;
+    let t55 = -p.m4 - p.m5 - p.m6;
+    let t56 = p.o4z * t55;
+    let t57 = p.o4z * p.o4z * t55;
+    let t58 = p.m3 * p.c3z;
+    let t59 = t56 - t58;
+    let t60 = p.o4z * p.o6z * p.m6 * t4;
+    let t61 = t6 * t8 * t9 * t42 + t60;
+    let t62 = p.m4 + p.m5 + p.m6;
+    let t63 = p.o4z * t62;
+    let t64 = p.o4z * p.o4z * t62;
+    let t65 = p.o3z * p.o6z * p.m6 * t4;
+    let t66 = p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6);
+    let t67 = p.o6z * p.m6 * (-p.o4z - t25);
+    let t68 = t5 * t5;
+    let t69 = p.m3 + p.m4 + p.m5 + p.m6;
+    let t70 = p.o3y * t69;
+    let t71 = p.m5 + p.m6;
+    let t72 = p.o5y * t71;
+    let t73 = p.o3z * t69;
+    let t74 = p.i6zz * t33;
+    let t75 = -p.o2y - p.o3y - p.o5y;
+    let t76 = p.o4z * (t72 + p.o2y * t62 + p.o3y * t62)
+        + t7 * (t4 * t6 * t34 + t5 * t8 * t9 * t42) + p.o6z * p.m6 * t5 * t75
+        + p.m3 * p.c3z * (p.o2y + p.o3y);
+    let t77 = t2 * t76;
+    let t78 = t3 * (t7 * (t5 * t6 * t48 + t4 * t8 * t9 * t42) + p.o6z * p.m6 * t4 * t75);
+    let t79 = t0
+        * (t3 * t76
+            + t2
+                * (t7 * (t5 * t6 * t34 + t4 * t8 * t9 * t46) + p.o6z * p.m6 * t4 * t17));
+    let t80 = t10 + t11;
+    let t81 = t0 * t16 + t1 * t80;
+    let t82 = p.i6zz * t81;
+    let t83 = t18 + t19;
+    let t84 = t21 - t22;
+    let t85 = p.o6z * p.m6 * t5;
+    let t86 = t58 + t63 - t85;
+    let t87 = p.o6z * p.m6 * t3 * t4;
+    let t88 = p.o4z * (t63 - 2.0 * t85);
+    let t89 = t7 * t8 * t9 * t42;
+    let t90 = p.g * t2 * (t56 - t58 + t85);
+    let t91 = t1 * (p.g * t3 * t86 + p.g * p.o6z * p.m6 * t2 * t4);
+    let t92 = p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t24 + t26 + t29 + t64
+        + t1
+            * (2.0 * t3
+                * (t5
+                    * (t0 * (2.0 * t2 * t45 + 2.0 * t3 * t47 + p.o3z * p.o6z * p.m6)
+                        + 2.0 * t1 * (t3 * (t53 - t44 + 2.0 * t54) + t2 * t47))
+                    + t0
+                        * (t2
+                            * (p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t26
+                                + t30 + t49 + t50 + t51 + t57) + p.o3z * t59
+                            + 2.0 * t3 * t61)
+                    + t1
+                        * (t3
+                            * (p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t26
+                                - t30 + t35 + t37 + t39 + t64) + 2.0 * t2 * t61 + t65))
+                + t1
+                    * (p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx
+                        - p.i5zz - t24 - t26 + t30 + t49 + t50 + t51 + t57
+                        + 2.0 * t5 * (t41 + 2.0 * t43 + p.o6z * p.m6 * (p.o4z + t25))
+                        + p.o3z * (t66 + 2.0 * t2 * t59))
+                + 2.0 * t0
+                    * (t4 * (t53 + t67)
+                        + t6 * t8 * t9
+                            * (p.i6xx * (1.0 - 2.0 * t68) + p.i6zz * (2.0 * t68 - 1.0))))
+        + t3
+            * (t3
+                * (p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t26 + t30 + t49
+                    + t50 + t51 + t57 + 2.0 * t5 * t45) - 2.0 * t65
+                + 2.0 * t2
+                    * (t6 * t8 * t9 * t46 - t60
+                        + t5 * (t4 * t52 + 2.0 * t5 * t6 * t8 * t9 * t42)))
+        + t5 * (t53 + 2.0 * t54 + 2.0 * t67)
+        + p.o2y * (p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6) + 2.0 * t70 + 2.0 * t72)
+        + p.o3z * (t73 + 2.0 * t2 * (t58 + t63)) + p.o3y * (t70 + 2.0 * t72)
+        + p.o5y * p.o5y * t71 + t74;
+    let t93 = 1.0 / t92;
+    let t94 = (t1
+        * (t77 + t78 + p.o3z * (t70 + t72 + p.o2y * t69) + p.o2y * p.m2 * p.c2z) + t79)
+        * t93;
+    let t95 = (t79 + t1 * (t77 + t78)) * t93;
+    let t96 = (t7
+        * (t6
+            * (t0 * (t2 * t5 * t34 + t3 * t4 * t34)
+                + t1 * (t2 * t4 * t34 + t3 * t5 * t48))
+            + t8 * t9 * (p.i6xx * (t1 * t12 + t0 * t15) + t82))
+        + p.o6z * p.m6
+            * (t0 * (t2 * t4 * t17 + t3 * t5 * t75)
+                + t1 * (t2 * t5 * t75 + t3 * t4 * t75))) * t93;
+    let t97 = (t82
+        + t9
+            * (p.i6xx * (t0 * (t2 * t20 + t3 * t23) + t1 * (t2 * t23 + t3 * t83))
+                + p.i6zz * (t0 * (t2 * t83 + t3 * t84) + t1 * (t3 * t20 + t2 * t84)))
+        + p.i5zz * t81) * t93;
+    let t98 = p.i6yy * t7 * (t0 * t12 + t1 * t16) * t93;
+    let t99 = p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t24 + t26 + t30 + t35
+        + p.o3z * (t73 + 2.0 * t2 * t86 - 2.0 * t87) + t88 - t92 * t94 * t94;
+    let t100 = 1.0 / t99;
+    let t101 = t100
+        * (p.i3yy + p.i4yy + p.i5yy + p.i6yy + t26 + t30 + t35
+            + p.o4z * (t63 - 2.0 * t85 + p.o3z * t2 * t62)
+            + p.o3z * (p.o6z * p.m6 * t12 + p.m3 * p.c3z * t2) - t92 * t94 * t95);
+    let t102 = t100
+        * (p.i4yy + p.i5yy + p.i6yy + t35 + p.o6z * p.m6 * (p.o6z - t27 + p.o3z * t12)
+            - t92 * t94 * t96);
+    let t103 = t100 * (t89 - t92 * t94 * t97);
+    let t104 = t100 * (t28 - t92 * t94 * t98);
+    let t105 = p.i3yy + p.i4yy + p.i5yy + p.i6yy + t26 + t30 + t35 + t88
+        - t92 * t95 * t95 - t99 * t101 * t101;
+    let t106 = 1.0 / t105;
+    let t107 = t106
+        * (p.i4yy + p.i5yy + p.i6yy + t35 + p.o6z * p.m6 * (p.o6z - t27)
+            - t92 * t95 * t96 - t99 * t101 * t102);
+    let t108 = t106 * (t89 - t92 * t95 * t97 - t99 * t101 * t103);
+    let t109 = t106 * (t28 - t92 * t95 * t98 - t99 * t101 * t104);
+    let t110 = p.i4yy + p.i5yy + p.i6yy + t30 + t35 - t92 * t96 * t96 - t99 * t102 * t102
+        - t105 * t107 * t107;
+    let t111 = 1.0 / t110;
+    let t112 = t111 * (t89 - t92 * t96 * t97 - t99 * t102 * t103 - t105 * t107 * t108);
+    let t113 = t111 * (t28 - t92 * t96 * t98 - t99 * t102 * t104 - t105 * t107 * t109);
+    let t114 = p.i5zz + t29 + t74 - t92 * t97 * t97 - t99 * t103 * t103
+        - t105 * t108 * t108 - t110 * t112 * t112;
+    let t115 = 1.0 / t114;
+    let t116 = t115
+        * (-t92 * t97 * t98 - t99 * t103 * t104 - t105 * t108 * t109
+            - t110 * t112 * t113);
+    let t117 = q1 - x_ref[0];
+    let t118 = q2 - x_ref[1];
+    let t119 = q3 - x_ref[2];
+    let t120 = q4 - x_ref[3];
+    let t121 = q5 - x_ref[4];
+    let t122 = q6 - x_ref[5];
+    let t123 = dq1 - x_ref[6];
+    let t124 = dq2 - x_ref[7];
+    let t125 = dq3 - x_ref[8];
+    let t126 = dq4 - x_ref[9];
+    let t127 = dq5 - x_ref[10];
+    let t128 = dq6 - x_ref[11];
+    let t129 = s1_7 * t117 + s2_7 * t118 + s3_7 * t119 + s4_7 * t120 + s5_7 * t121
+        + s6_7 * t122 + s7_7 * t123 + s7_8 * t124 + s7_9 * t125 + s7_10 * t126
+        + s7_11 * t127 + s7_12 * t128;
+    let t130 = s1_8 * t117 + s2_8 * t118 + s3_8 * t119 + s4_8 * t120 + s5_8 * t121
+        + s6_8 * t122 + s7_8 * t123 + s8_8 * t124 + s8_9 * t125 + s8_10 * t126
+        + s8_11 * t127 + s8_12 * t128 - t94 * t129;
+    let t131 = s1_9 * t117 + s2_9 * t118 + s3_9 * t119 + s4_9 * t120 + s5_9 * t121
+        + s6_9 * t122 + s7_9 * t123 + s8_9 * t124 + s9_9 * t125 + s9_10 * t126
+        + s9_11 * t127 + s9_12 * t128 - t95 * t129 - t101 * t130;
+    let t132 = s1_10 * t117 + s2_10 * t118 + s3_10 * t119 + s4_10 * t120 + s5_10 * t121
+        + s6_10 * t122 + s7_10 * t123 + s8_10 * t124 + s9_10 * t125 + s10_10 * t126
+        + s10_11 * t127 + s10_12 * t128 - t96 * t129 - t102 * t130 - t107 * t131;
+    let t133 = s1_11 * t117 + s2_11 * t118 + s3_11 * t119 + s4_11 * t120 + s5_11 * t121
+        + s6_11 * t122 + s7_11 * t123 + s8_11 * t124 + s9_11 * t125 + s10_11 * t126
+        + s11_11 * t127 + s11_12 * t128 - t97 * t129 - t103 * t130 - t108 * t131
+        - t112 * t132;
+    let t134 = (1.0
+        / (p.i6yy - t92 * t98 * t98 - t99 * t104 * t104 - t105 * t109 * t109
+            - t110 * t113 * t113 - t114 * t116 * t116))
+        * (s1_12 * t117 + s2_12 * t118 + s3_12 * t119 + s4_12 * t120 + s5_12 * t121
+            + s6_12 * t122 + s7_12 * t123 + s8_12 * t124 + s9_12 * t125 + s10_12 * t126
+            + s11_12 * t127 + s12_12 * t128 - t98 * t129 - t104 * t130 - t109 * t131
+            - t113 * t132 - t116 * t133);
+    let t135 = t115 * t133 - t116 * t134;
+    let t136 = t111 * t132 - t112 * t135 - t113 * t134;
+    let t137 = t106 * t131 - t107 * t136 - t108 * t135 - t109 * t134;
+    let t138 = t100 * t130 - t101 * t137 - t102 * t136 - t103 * t135 - t104 * t134;
     [
         -(1.0 / p.r_weight[0])
-            * ((t101 + t103 * t121 * t121 + t109 * t122 * t122 + t114 * t124 * t124
-                + t118 * t127 * t127 + t120 * t131 * t131) * t163 + t136 * t164
-                + t137 * t165 + t138 * t166 + t139 * t167 + t140 * t168),
-        p.g * p.m3 * (p.c3z * t12 - t11) - p.g * p.m2 * p.c2z * t0 + p.g * p.m4 * t95
-            + p.g * p.m5 * t95 + p.g * p.m6 * (t15 - t11 - t16 + t29 + t30 + t31 - t32)
-            - (1.0 / p.r_weight[1])
-                * (t136 * t163
-                    + (t103 + t109 * t123 * t123 + t114 * t125 * t125
-                        + t118 * t128 * t128 + t120 * t132 * t132) * t164 + t141 * t165
-                    + t142 * t166 + t143 * t167 + t144 * t168),
-        p.g * p.m3 * p.c3z * t1 * t3 - p.g * p.m3 * p.c3z * t0 * t2
-            - p.g * p.o4z * p.m4 * t0 * t2 + p.g * p.o4z * p.m4 * t1 * t3
-            - p.g * p.o4z * p.m5 * t0 * t2 + p.g * p.o4z * p.m5 * t1 * t3
-            - p.g * p.o4z * p.m6 * t0 * t2 + p.g * p.o4z * p.m6 * t1 * t3 + t96 + t97
-            + t98 - t99
-            - (1.0 / p.r_weight[2])
-                * (t137 * t163 + t141 * t164
-                    + (t109 + t114 * t126 * t126 + t118 * t129 * t129
-                        + t120 * t133 * t133) * t165 + t145 * t166 + t146 * t167
-                    + t147 * t168),
-        t96 + t97 + t98 - t99
-            - (1.0 / p.r_weight[3])
-                * (t138 * t163 + t142 * t164 + t145 * t165
-                    + (t114 + t118 * t130 * t130 + t120 * t134 * t134) * t166
-                    + t148 * t167 + t149 * t168),
-        -(1.0 / p.r_weight[4])
-            * (t139 * t163 + t143 * t164 + t146 * t165 + t148 * t166
-                + (t118 + t120 * t135 * t135) * t167 + t150 * t168),
-        -(1.0 / p.r_weight[5])
-            * (t140 * t163 + t144 * t164 + t147 * t165 + t149 * t166 + t150 * t167
-                + t120 * t168),
+            * (t93 * t129 - t94 * t138 - t95 * t137 - t96 * t136 - t97 * t135
+                - t98 * t134),
+        t0 * (t90 + p.g * (t66 + t87 - p.m2 * p.c2z)) + t91
+            - (1.0 / p.r_weight[1]) * t138,
+        t91 + t0 * (t90 + p.g * p.o6z * p.m6 * t3 * t4) - (1.0 / p.r_weight[2]) * t137,
+        p.g * p.o6z * p.m6 * (t1 * t15 + t0 * t80) - (1.0 / p.r_weight[3]) * t136,
+        -(1.0 / p.r_weight[4]) * t135,
+        -(1.0 / p.r_weight[5]) * t134,
     ]
 }
 /// Packs a symmetric matrix as its row-major upper triangle (S11, S12, …, the order of eq. 32).

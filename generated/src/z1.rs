@@ -442,46 +442,47 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let t159 = t7 * t150;
     let t160 = t6 * t8 * t151;
     let t161 = t6 * t9 * t152;
-    let t162 = p.i2yz * t0 - p.i2xy * t1
+    let t162 = p.c6z * p.c6z;
+    let t163 = p.c6y * p.c6y;
+    let t164 = p.i2yz * t0 - p.i2xy * t1
         + p.m2 * (p.c2x * p.c2y * t1 - p.c2y * p.c2z * t0) + t56 + t57
         + p.m3 * (t51 * t54 + t53 * t55) + t71 + t72 + p.m4 * (t58 * t67 + t60 * t68)
         + p.m5 * (t76 * t82 + t77 * t86 + t78 * t88) + t100 + t101 + t102
         + p.m6 * (t111 * t117 + t112 * t118 + t113 * t119) + t153 + t154 + t155;
-    let t163 = t56 + t57 + p.m3 * (p.c3z * t51 - p.c3x * t53) + t71 + t72
+    let t165 = t56 + t57 + p.m3 * (p.c3z * t51 - p.c3x * t53) + t71 + t72
         + p.m4 * (t58 * t69 + t60 * t70) + t100 + t101 + t102
         + p.m5 * (t76 * t89 + t77 * t90 + t78 * t91) + t153 + t154 + t155
         + p.m6 * (t111 * t122 + t112 * t127 + t113 * t132);
-    let t164 = t71 + t72 + p.m4 * (p.c4z * t58 - p.c4x * t60) + t100 + t101 + t102
+    let t166 = t71 + t72 + p.m4 * (p.c4z * t58 - p.c4x * t60) + t100 + t101 + t102
         + p.m5 * (p.c5z * t6 * t76 - p.c5z * t7 * t77 + t78 * t92) + t153 + t154 + t155
         + p.m6 * (t111 * t133 + t112 * t134 + t113 * t135);
-    let t165 = t93 + t94 + t95 + p.m5 * p.c5x * t77
+    let t167 = t93 + t94 + t95 + p.m5 * p.c5x * t77
         + p.m6 * (t111 * t136 + t112 * t137 + t113 * t138) + t37 * t150 + t47 * t151
         + t48 * t152;
-    let t166 = t139 + t140 + t141 + p.m6 * (p.c6y * t113 - p.c6z * t112);
-    let t167 = p.i3yy + p.i4yy + p.m3 * (p.c3z * t54 - p.c3x * t55)
+    let t168 = t139 + t140 + t141 + p.m6 * (p.c6y * t113 - p.c6z * t112);
+    let t169 = p.i3yy + p.i4yy + p.m3 * (p.c3z * t54 - p.c3x * t55)
         + p.m4 * (t67 * t69 + t68 * t70) + t103 + t104
         + p.m5 * (t82 * t89 + t86 * t90 + t88 * t91) + t156 + t157 - t158
         + p.m6 * (t117 * t122 + t118 * t127 + t119 * t132);
-    let t168 = p.i4yy + p.m4 * (p.c4z * t67 - p.c4x * t68) + t103 + t104
+    let t170 = p.i4yy + p.m4 * (p.c4z * t67 - p.c4x * t68) + t103 + t104
         + p.m5 * (p.c5z * t6 * t82 - p.c5z * t7 * t86 + t88 * t92) + t156 + t157 - t158
         + p.m6 * (t117 * t133 + t118 * t134 + t119 * t135);
-    let t169 = t98 + t99 + p.m5 * p.c5x * t86
+    let t171 = t98 + t99 + p.m5 * p.c5x * t86
         + p.m6 * (t117 * t136 + t118 * t137 + t119 * t138) + t159 + t160 - t161;
-    let t170 = t142 + t143 - t144 + p.m6 * (p.c6y * t119 - p.c6z * t118);
-    let t171 = p.i4yy + p.m4 * (p.c4z * t69 - p.c4x * t70) + t103 + t104
+    let t172 = t142 + t143 - t144 + p.m6 * (p.c6y * t119 - p.c6z * t118);
+    let t173 = p.i4yy + p.m4 * (p.c4z * t69 - p.c4x * t70) + t103 + t104
         + p.m5 * (p.c5z * t6 * t89 - p.c5z * t7 * t90 + t91 * t92) + t156 + t157 - t158
         + p.m6 * (t122 * t133 + t127 * t134 + t132 * t135);
-    let t172 = t98 + t99 + p.m5 * p.c5x * t90 + t159 + t160 - t161
+    let t174 = t98 + t99 + p.m5 * p.c5x * t90 + t159 + t160 - t161
         + p.m6 * (t122 * t136 + t127 * t137 + t132 * t138);
-    let t173 = t142 + t143 - t144 + p.m6 * (p.c6y * t132 - p.c6z * t127);
-    let t174 = t98 + t99 - p.m5 * p.c5x * p.c5z * t7 + t159 + t160 - t161
+    let t175 = t142 + t143 - t144 + p.m6 * (p.c6y * t132 - p.c6z * t127);
+    let t176 = t98 + t99 - p.m5 * p.c5x * p.c5z * t7 + t159 + t160 - t161
         + p.m6 * (t133 * t136 + t134 * t137 + t135 * t138);
-    let t175 = t142 + t143 - t144 - p.o5x * p.m6 * p.c6y * t8 + p.o5x * p.m6 * p.c6z * t9
+    let t177 = t142 + t143 - t144 - p.o5x * p.m6 * p.c6y * t8 + p.o5x * p.m6 * p.c6z * t9
         - p.o6x * p.m6 * p.c6y * t6 * t8 + p.o6x * p.m6 * p.c6z * t6 * t9
         - p.m6 * p.c6x * p.c6y * t6 * t8 + p.m6 * p.c6x * p.c6z * t6 * t9
         + p.m6 * p.c6y * p.c6y * t7 + p.m6 * p.c6z * p.c6z * t7;
-    let t176 = p.m6 * p.c6y * p.c6y;
-    let t177 = t148 + t149 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
+    let t178 = t148 + t149 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
         - p.m6 * p.c6x * p.c6y * t9 - p.m6 * p.c6x * p.c6z * t8;
     [
         [
@@ -502,57 +503,57 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
                 + t37 * (t139 + t140 + t141)
                 + t47 * (p.i6xy * t37 + p.i6yy * t47 + p.i6yz * t48)
                 + t48 * (p.i6xz * t37 + p.i6yz * t47 + p.i6zz * t48),
-            t162,
-            t163,
             t164,
             t165,
             t166,
+            t167,
+            t168,
         ],
         [
-            t162,
+            t164,
             p.i2yy + p.i3yy + p.i4yy + p.m2 * (p.c2z * p.c2z + p.c2x * p.c2x)
                 + p.m3 * (t54 * t54 + t55 * t55) + p.m4 * (t67 * t67 + t68 * t68)
                 + p.m5 * (t82 * t82 + t86 * t86 + t88 * t88) + t103 + t104
                 + p.m6 * (t117 * t117 + t118 * t118 + t119 * t119) + t156 + t157 - t158,
-            t167,
-            t168,
             t169,
             t170,
-        ],
-        [
-            t163,
-            t167,
-            p.i3yy + p.i4yy + p.m3 * (p.c3z * p.c3z + p.c3x * p.c3x)
-                + p.m4 * (t69 * t69 + t70 * t70) + t103 + t104
-                + p.m5 * (t89 * t89 + t90 * t90 + t91 * t91) + t156 + t157 - t158
-                + p.m6 * (t122 * t122 + t127 * t127 + t132 * t132),
             t171,
             t172,
-            t173,
-        ],
-        [
-            t164,
-            t168,
-            t171,
-            p.i4yy + p.m4 * (p.c4z * p.c4z + p.c4x * p.c4x) + t103 + t104
-                + p.m5 * (p.c5z * p.c5z * t6 * t6 + p.c5z * p.c5z * t7 * t7 + t92 * t92)
-                + t156 + t157 - t158 + p.m6 * (t133 * t133 + t134 * t134 + t135 * t135),
-            t174,
-            t175,
         ],
         [
             t165,
             t169,
-            t172,
+            p.i3yy + p.i4yy + p.m3 * (p.c3z * p.c3z + p.c3x * p.c3x)
+                + p.m4 * (t69 * t69 + t70 * t70) + t103 + t104
+                + p.m5 * (t89 * t89 + t90 * t90 + t91 * t91) + t156 + t157 - t158
+                + p.m6 * (t122 * t122 + t127 * t127 + t132 * t132),
+            t173,
             t174,
-            p.i5zz + p.i6zz + p.m5 * p.c5x * p.c5x + 2.0 * p.o6x * p.m6 * p.c6x
-                + p.o6x * p.o6x * p.m6 + p.m6 * p.c6x * p.c6x
-                - 2.0 * p.m6 * p.c6y * p.c6z * t8 * t9 + t176
-                - p.m6 * p.c6y * p.c6y * t9 * t9 + p.m6 * p.c6z * p.c6z * t9 * t9
-                + p.i6yy * t9 * t9 + 2.0 * p.i6yz * t8 * t9 - p.i6zz * t9 * t9,
+            t175,
+        ],
+        [
+            t166,
+            t170,
+            t173,
+            p.i4yy + p.m4 * (p.c4z * p.c4z + p.c4x * p.c4x) + t103 + t104
+                + p.m5 * (p.c5z * p.c5z * t6 * t6 + p.c5z * p.c5z * t7 * t7 + t92 * t92)
+                + t156 + t157 - t158 + p.m6 * (t133 * t133 + t134 * t134 + t135 * t135),
+            t176,
             t177,
         ],
-        [t166, t170, t173, t175, t177, p.i6xx + t176 + p.m6 * p.c6z * p.c6z],
+        [
+            t167,
+            t171,
+            t174,
+            t176,
+            p.i5zz + p.i6zz + p.m5 * p.c5x * p.c5x
+                + t9
+                    * (t9 * (p.i6yy - p.i6zz + p.m6 * (t162 - t163))
+                        + 2.0 * t8 * (p.i6yz - p.m6 * p.c6y * p.c6z))
+                + p.m6 * (t163 + p.c6x * p.c6x + p.o6x * (p.o6x + 2.0 * p.c6x)),
+            t178,
+        ],
+        [t168, t172, t175, t177, t178, p.i6xx + p.m6 * (t162 + t163)],
     ]
 }
 /// C(q, q̇) of eq. 1, derived from M by the Christoffel symbols of the first kind, C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ (Ṁ − 2C skew-symmetric, Property 2).
@@ -856,877 +857,873 @@ pub fn coriolis_matrix(
     let t274 = p.i6yy * t9 + t273;
     let t275 = p.i6yz * t9;
     let t276 = t275 + p.i6zz * t8;
-    let t277 = p.m2 * (p.c2x * t0 + p.c2z * t1) * (p.c2z * t0 - p.c2x * t1);
-    let t278 = t0 * (t133 - p.i2xx * t1);
-    let t279 = t1 * (-t134 - p.i2xx * t0);
-    let t280 = t1 * (p.i2zz * t0 - t134);
-    let t281 = t0 * (-t133 - p.i2zz * t1);
-    let t282 = t137 + t138;
-    let t283 = t135 * t282;
-    let t284 = p.c3x * t1 * t2;
-    let t285 = p.c3x * t0 * t3;
-    let t286 = p.c3z * t1 * t3;
-    let t287 = p.c3z * t0 * t2;
-    let t288 = t135 * t139;
-    let t289 = p.m3
-        * (2.0 * t283 + 2.0 * t136 * (t287 - t15 - t284 - t285 - t286) + 2.0 * t288);
-    let t290 = t11 - t10;
-    let t291 = (p.i3xx * t14 + p.i3xz * t12) * t290;
-    let t292 = t14 * (t142 + p.i3xx * t290);
-    let t293 = t14 * (t142 + p.i3zz * t12);
-    let t294 = t12 * (p.i3xz * t290 + p.i3zz * t14);
-    let t295 = t149 + t150 + t151 - t152;
-    let t296 = t147 * t295;
-    let t297 = t33 * t145;
-    let t298 = t32 * t33;
-    let t299 = t36 - t15 - t34 - t35 - t37;
-    let t300 = t19 - t18 + t20 + t21;
-    let t301 = t38 * t300;
-    let t302 = t29 - t13 - t28 - t30 - t31;
-    let t303 = t146 * t300;
-    let t304 = t147 * t153;
-    let t305 = p.m4
-        * (2.0 * t296
+    let t277 = p.c6y * t9 + p.c6z * t8;
+    let t278 = p.i6xy * t8;
+    let t279 = p.i6xz * t9;
+    let t280 = p.i6yy - p.i6zz + p.m6 * (p.c6z * p.c6z - p.c6y * p.c6y);
+    let t281 = p.i6yz - p.m6 * p.c6y * p.c6z;
+    let t282 = t278 - t279;
+    let t283 = t7 * t282;
+    let t284 = p.i6xx * t6;
+    let t285 = p.m2 * (p.c2x * t0 + p.c2z * t1) * (p.c2z * t0 - p.c2x * t1);
+    let t286 = t0 * (t133 - p.i2xx * t1);
+    let t287 = t1 * (-t134 - p.i2xx * t0);
+    let t288 = t1 * (p.i2zz * t0 - t134);
+    let t289 = t0 * (-t133 - p.i2zz * t1);
+    let t290 = t137 + t138;
+    let t291 = t135 * t290;
+    let t292 = p.c3x * t1 * t2;
+    let t293 = p.c3x * t0 * t3;
+    let t294 = p.c3z * t1 * t3;
+    let t295 = p.c3z * t0 * t2;
+    let t296 = t135 * t139;
+    let t297 = p.m3
+        * (2.0 * t291 + 2.0 * t136 * (t295 - t15 - t292 - t293 - t294) + 2.0 * t296);
+    let t298 = t11 - t10;
+    let t299 = (p.i3xx * t14 + p.i3xz * t12) * t298;
+    let t300 = t14 * (t142 + p.i3xx * t298);
+    let t301 = t14 * (t142 + p.i3zz * t12);
+    let t302 = t12 * (p.i3xz * t298 + p.i3zz * t14);
+    let t303 = t149 + t150 + t151 - t152;
+    let t304 = t147 * t303;
+    let t305 = t33 * t145;
+    let t306 = t32 * t33;
+    let t307 = t36 - t15 - t34 - t35 - t37;
+    let t308 = t19 - t18 + t20 + t21;
+    let t309 = t38 * t308;
+    let t310 = t29 - t13 - t28 - t30 - t31;
+    let t311 = t146 * t308;
+    let t312 = t147 * t153;
+    let t313 = p.m4
+        * (2.0 * t304
             + 2.0 * t148
-                * (t297 + t22 * (t298 + t22 * t299 + t301 + t33 * t302) - t303
-                    - t33 * (t143 + t144 + t27 * t299 + t22 * t302)) + 2.0 * t304);
-    let t306 = (p.i4xx * t33 + p.i4xz * t22) * t300;
-    let t307 = t33 * (t170 + p.i4xx * t300);
-    let t308 = t33 * (t170 + p.i4zz * t22);
-    let t309 = t22 * (p.i4xz * t300 + p.i4zz * t33);
-    let t310 = t52 - t53 - t54 - t55;
-    let t311 = t173 * t310;
-    let t312 = t22 * t61;
-    let t313 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
-    let t314 = t33 * t72;
-    let t315 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
-    let t316 = t312 + t27 * t313 + t314 + t22 * t315;
-    let t317 = t33 * t171;
-    let t318 = t61 * t67;
-    let t319 = t72 * t310;
-    let t320 = t318 + t56 * t313 + t319 + t67 * t315;
-    let t321 = t311 + t67 * t316 - t317 - t22 * t320;
-    let t322 = t33 * t172;
-    let t323 = t61 * t66;
-    let t324 = t48 - t47 + t49 + t50;
-    let t325 = t72 * t324;
-    let t326 = t323 + t51 * t313 + t325 + t66 * t315;
-    let t327 = t173 * t324;
-    let t328 = t322 + t22 * t326 - t327 - t66 * t316;
-    let t329 = t171 * t324;
-    let t330 = t172 * t310;
-    let t331 = t329 + t66 * t320 - t330 - t67 * t326;
-    let t332 = p.m5 * (2.0 * t176 * t321 + 2.0 * t177 * t328 + 2.0 * t178 * t331);
-    let t333 = t204 * t324;
-    let t334 = t66 * (p.i5xx * t324 + p.i5xy * t310 + p.i5xz * t33);
-    let t335 = t205 * t310;
-    let t336 = t67 * (p.i5xy * t324 + p.i5yy * t310 + p.i5yz * t33);
-    let t337 = t33 * (p.i5xz * t66 + p.i5yz * t67 + p.i5zz * t22);
-    let t338 = p.i5xz * t324;
-    let t339 = p.i5yz * t310;
-    let t340 = p.i5zz * t33;
-    let t341 = t22 * (t338 + t339 + t340);
-    let t342 = t95 - t96 - t97 - t98 - t99 - t100 - t101 + t102;
-    let t343 = t218 * t342;
-    let t344 = t117 * t127;
-    let t345 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130
+                * (t305 + t22 * (t306 + t22 * t307 + t309 + t33 * t310) - t311
+                    - t33 * (t143 + t144 + t27 * t307 + t22 * t310)) + 2.0 * t312);
+    let t314 = (p.i4xx * t33 + p.i4xz * t22) * t308;
+    let t315 = t33 * (t170 + p.i4xx * t308);
+    let t316 = t33 * (t170 + p.i4zz * t22);
+    let t317 = t22 * (p.i4xz * t308 + p.i4zz * t33);
+    let t318 = t52 - t53 - t54 - t55;
+    let t319 = t173 * t318;
+    let t320 = t22 * t61;
+    let t321 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
+    let t322 = t33 * t72;
+    let t323 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
+    let t324 = t320 + t27 * t321 + t322 + t22 * t323;
+    let t325 = t33 * t171;
+    let t326 = t61 * t67;
+    let t327 = t72 * t318;
+    let t328 = t326 + t56 * t321 + t327 + t67 * t323;
+    let t329 = t319 + t67 * t324 - t325 - t22 * t328;
+    let t330 = t33 * t172;
+    let t331 = t61 * t66;
+    let t332 = t48 - t47 + t49 + t50;
+    let t333 = t72 * t332;
+    let t334 = t331 + t51 * t321 + t333 + t66 * t323;
+    let t335 = t173 * t332;
+    let t336 = t330 + t22 * t334 - t335 - t66 * t324;
+    let t337 = t171 * t332;
+    let t338 = t172 * t318;
+    let t339 = t337 + t66 * t328 - t338 - t67 * t334;
+    let t340 = p.m5 * (2.0 * t176 * t329 + 2.0 * t177 * t336 + 2.0 * t178 * t339);
+    let t341 = t204 * t332;
+    let t342 = t66 * (p.i5xx * t332 + p.i5xy * t318 + p.i5xz * t33);
+    let t343 = t205 * t318;
+    let t344 = t67 * (p.i5xy * t332 + p.i5yy * t318 + p.i5yz * t33);
+    let t345 = t33 * (p.i5xz * t66 + p.i5yz * t67 + p.i5zz * t22);
+    let t346 = p.i5xz * t332;
+    let t347 = p.i5yz * t318;
+    let t348 = p.i5zz * t33;
+    let t349 = t22 * (t346 + t347 + t348);
+    let t350 = t95 - t96 - t97 - t98 - t99 - t100 - t101 + t102;
+    let t351 = t218 * t350;
+    let t352 = t117 * t127;
+    let t353 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130
         + t131;
-    let t346 = t107 - t104 - t105 - t106 - t108 + t109 + t110 + t111;
-    let t347 = t132 * t346;
-    let t348 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115
+    let t354 = t107 - t104 - t105 - t106 - t108 + t109 + t110 + t111;
+    let t355 = t132 * t354;
+    let t356 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115
         + t116;
-    let t349 = t344 + t112 * t345 + t347 + t127 * t348;
-    let t350 = t217 * t346;
-    let t351 = t117 * t126;
-    let t352 = t132 * t342;
-    let t353 = t351 + t103 * t345 + t352 + t126 * t348;
-    let t354 = t343 + t126 * t349 - t350 - t127 * t353;
-    let t355 = t216 * t346;
-    let t356 = t66 * t117;
-    let t357 = t132 * t324;
-    let t358 = t356 + t51 * t345 + t357 + t66 * t348;
-    let t359 = t218 * t324;
-    let t360 = t355 + t127 * t358 - t359 - t66 * t349;
-    let t361 = t217 * t324;
-    let t362 = t216 * t342;
-    let t363 = t361 + t66 * t353 - t362 - t126 * t358;
-    let t364 = p.m6 * (2.0 * t219 * t354 + 2.0 * t221 * t360 + 2.0 * t222 * t363);
-    let t365 = t263 * t324;
-    let t366 = p.i6xx * t324;
-    let t367 = p.i6xy * t342;
-    let t368 = p.i6xz * t346;
-    let t369 = t66 * (t366 + t367 + t368);
-    let t370 = t265 * t342;
-    let t371 = t126 * (p.i6xy * t324 + p.i6yy * t342 + p.i6yz * t346);
-    let t372 = t266 * t346;
-    let t373 = t127 * (p.i6xz * t324 + p.i6yz * t342 + p.i6zz * t346);
-    let t374 = p.m3
-        * (2.0 * t283 + 2.0 * t288 + 2.0 * t136 * (t287 - t284 - t285 - t286));
-    let t375 = t36 - t34 - t35 - t37;
-    let t376 = t29 - t28 - t30 - t31;
-    let t377 = p.m4
-        * (2.0 * t296 + 2.0 * t304
+    let t357 = t352 + t112 * t353 + t355 + t127 * t356;
+    let t358 = t217 * t354;
+    let t359 = t117 * t126;
+    let t360 = t132 * t350;
+    let t361 = t359 + t103 * t353 + t360 + t126 * t356;
+    let t362 = t351 + t126 * t357 - t358 - t127 * t361;
+    let t363 = t216 * t354;
+    let t364 = t66 * t117;
+    let t365 = t132 * t332;
+    let t366 = t364 + t51 * t353 + t365 + t66 * t356;
+    let t367 = t218 * t332;
+    let t368 = t363 + t127 * t366 - t367 - t66 * t357;
+    let t369 = t217 * t332;
+    let t370 = t216 * t350;
+    let t371 = t369 + t66 * t361 - t370 - t126 * t366;
+    let t372 = p.m6 * (2.0 * t219 * t362 + 2.0 * t221 * t368 + 2.0 * t222 * t371);
+    let t373 = t263 * t332;
+    let t374 = p.i6xx * t332;
+    let t375 = p.i6xy * t350;
+    let t376 = p.i6xz * t354;
+    let t377 = t66 * (t374 + t375 + t376);
+    let t378 = t265 * t350;
+    let t379 = t126 * (p.i6xy * t332 + p.i6yy * t350 + p.i6yz * t354);
+    let t380 = t266 * t354;
+    let t381 = t127 * (p.i6xz * t332 + p.i6yz * t350 + p.i6zz * t354);
+    let t382 = p.m3
+        * (2.0 * t291 + 2.0 * t296 + 2.0 * t136 * (t295 - t292 - t293 - t294));
+    let t383 = t36 - t34 - t35 - t37;
+    let t384 = t29 - t28 - t30 - t31;
+    let t385 = p.m4
+        * (2.0 * t304 + 2.0 * t312
             + 2.0 * t148
-                * (t297 - t303 + t22 * (t298 + t301 + t22 * t375 + t33 * t376)
-                    - t33 * (t143 + t144 + t27 * t375 + t22 * t376)));
-    let t378 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
-    let t379 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
-    let t380 = t312 + t314 + t27 * t378 + t22 * t379;
-    let t381 = t318 + t319 + t56 * t378 + t67 * t379;
-    let t382 = t311 - t317 + t67 * t380 - t22 * t381;
-    let t383 = t323 + t325 + t51 * t378 + t66 * t379;
-    let t384 = t322 - t327 + t22 * t383 - t66 * t380;
-    let t385 = t329 - t330 + t66 * t381 - t67 * t383;
-    let t386 = p.m5 * (2.0 * t176 * t382 + 2.0 * t177 * t384 + 2.0 * t178 * t385);
-    let t387 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130 + t131;
-    let t388 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115 + t116;
-    let t389 = t344 + t347 + t112 * t387 + t127 * t388;
-    let t390 = t351 + t352 + t103 * t387 + t126 * t388;
-    let t391 = t343 - t350 + t126 * t389 - t127 * t390;
-    let t392 = t356 + t357 + t51 * t387 + t66 * t388;
-    let t393 = t355 - t359 + t127 * t392 - t66 * t389;
-    let t394 = t361 - t362 + t66 * t390 - t126 * t392;
-    let t395 = p.m6 * (2.0 * t219 * t391 + 2.0 * t221 * t393 + 2.0 * t222 * t394);
-    let t396 = p.m4
-        * (2.0 * t296 + 2.0 * t304
-            + 2.0 * t148 * (t297 - t303 + t22 * (t298 + t301) - t33 * (t143 + t144)));
-    let t397 = t71 - t68 - t69 - t70;
-    let t398 = t58 - t57 + t59 + t60;
-    let t399 = t312 + t314 + t27 * t397 + t22 * t398;
-    let t400 = t318 + t319 + t56 * t397 + t67 * t398;
-    let t401 = t311 - t317 + t67 * t399 - t22 * t400;
-    let t402 = t323 + t325 + t51 * t397 + t66 * t398;
-    let t403 = t322 - t327 + t22 * t402 - t66 * t399;
-    let t404 = t329 - t330 + t66 * t400 - t67 * t402;
-    let t405 = p.m5 * (2.0 * t176 * t401 + 2.0 * t177 * t403 + 2.0 * t178 * t404);
-    let t406 = t71 - t68 - t69 - t70 - t128 - t129 - t130 + t131;
-    let t407 = t58 - t57 + t59 + t60 - t113 + t114 + t115 + t116;
-    let t408 = t344 + t347 + t112 * t406 + t127 * t407;
-    let t409 = t351 + t352 + t103 * t406 + t126 * t407;
-    let t410 = t343 - t350 + t126 * t408 - t127 * t409;
-    let t411 = t356 + t357 + t51 * t406 + t66 * t407;
-    let t412 = t355 - t359 + t127 * t411 - t66 * t408;
-    let t413 = t361 - t362 + t66 * t409 - t126 * t411;
-    let t414 = p.m6 * (2.0 * t219 * t410 + 2.0 * t221 * t412 + 2.0 * t222 * t413);
-    let t415 = t62 + t63 + t64 - t65;
-    let t416 = t61 * t324 + t72 * t415;
-    let t417 = t173 * t415 - t22 * t416;
-    let t418 = t175 - t174;
-    let t419 = t66 * t416 - t172 * t415;
-    let t420 = p.m5 * (2.0 * t176 * t417 + 2.0 * t177 * t418 + 2.0 * t178 * t419);
-    let t421 = t67 * t204;
-    let t422 = t66 * (p.i5xx * t67 + p.i5xy * t415);
-    let t423 = t205 * t415;
-    let t424 = t67 * (t203 + p.i5yy * t415);
-    let t425 = p.i5xz * t67;
-    let t426 = p.i5yz * t415;
-    let t427 = t22 * (t425 + t426);
-    let t428 = t0 * t2 * t5 * t6 * t8 + t0 * t3 * t4 * t6 * t8 + t1 * t2 * t4 * t6 * t8
+                * (t305 - t311 + t22 * (t306 + t309 + t22 * t383 + t33 * t384)
+                    - t33 * (t143 + t144 + t27 * t383 + t22 * t384)));
+    let t386 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
+    let t387 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
+    let t388 = t320 + t322 + t27 * t386 + t22 * t387;
+    let t389 = t326 + t327 + t56 * t386 + t67 * t387;
+    let t390 = t319 - t325 + t67 * t388 - t22 * t389;
+    let t391 = t331 + t333 + t51 * t386 + t66 * t387;
+    let t392 = t330 - t335 + t22 * t391 - t66 * t388;
+    let t393 = t337 - t338 + t66 * t389 - t67 * t391;
+    let t394 = p.m5 * (2.0 * t176 * t390 + 2.0 * t177 * t392 + 2.0 * t178 * t393);
+    let t395 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130 + t131;
+    let t396 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115 + t116;
+    let t397 = t352 + t355 + t112 * t395 + t127 * t396;
+    let t398 = t359 + t360 + t103 * t395 + t126 * t396;
+    let t399 = t351 - t358 + t126 * t397 - t127 * t398;
+    let t400 = t364 + t365 + t51 * t395 + t66 * t396;
+    let t401 = t363 - t367 + t127 * t400 - t66 * t397;
+    let t402 = t369 - t370 + t66 * t398 - t126 * t400;
+    let t403 = p.m6 * (2.0 * t219 * t399 + 2.0 * t221 * t401 + 2.0 * t222 * t402);
+    let t404 = p.m4
+        * (2.0 * t304 + 2.0 * t312
+            + 2.0 * t148 * (t305 - t311 + t22 * (t306 + t309) - t33 * (t143 + t144)));
+    let t405 = t71 - t68 - t69 - t70;
+    let t406 = t58 - t57 + t59 + t60;
+    let t407 = t320 + t322 + t27 * t405 + t22 * t406;
+    let t408 = t326 + t327 + t56 * t405 + t67 * t406;
+    let t409 = t319 - t325 + t67 * t407 - t22 * t408;
+    let t410 = t331 + t333 + t51 * t405 + t66 * t406;
+    let t411 = t330 - t335 + t22 * t410 - t66 * t407;
+    let t412 = t337 - t338 + t66 * t408 - t67 * t410;
+    let t413 = p.m5 * (2.0 * t176 * t409 + 2.0 * t177 * t411 + 2.0 * t178 * t412);
+    let t414 = t71 - t68 - t69 - t70 - t128 - t129 - t130 + t131;
+    let t415 = t58 - t57 + t59 + t60 - t113 + t114 + t115 + t116;
+    let t416 = t352 + t355 + t112 * t414 + t127 * t415;
+    let t417 = t359 + t360 + t103 * t414 + t126 * t415;
+    let t418 = t351 - t358 + t126 * t416 - t127 * t417;
+    let t419 = t364 + t365 + t51 * t414 + t66 * t415;
+    let t420 = t363 - t367 + t127 * t419 - t66 * t416;
+    let t421 = t369 - t370 + t66 * t417 - t126 * t419;
+    let t422 = p.m6 * (2.0 * t219 * t418 + 2.0 * t221 * t420 + 2.0 * t222 * t421);
+    let t423 = t62 + t63 + t64 - t65;
+    let t424 = t61 * t332 + t72 * t423;
+    let t425 = t173 * t423 - t22 * t424;
+    let t426 = t175 - t174;
+    let t427 = t66 * t424 - t172 * t423;
+    let t428 = p.m5 * (2.0 * t176 * t425 + 2.0 * t177 * t426 + 2.0 * t178 * t427);
+    let t429 = t67 * t204;
+    let t430 = t66 * (p.i5xx * t67 + p.i5xy * t423);
+    let t431 = t205 * t423;
+    let t432 = t67 * (t203 + p.i5yy * t423);
+    let t433 = p.i5xz * t67;
+    let t434 = p.i5yz * t423;
+    let t435 = t22 * (t433 + t434);
+    let t436 = t0 * t2 * t5 * t6 * t8 + t0 * t3 * t4 * t6 * t8 + t1 * t2 * t4 * t6 * t8
         - t1 * t3 * t5 * t6 * t8;
-    let t429 = p.o6x * t0 * t3 * t5 * t7 - p.o6x * t0 * t2 * t4 * t7
+    let t437 = p.o6x * t0 * t3 * t5 * t7 - p.o6x * t0 * t2 * t4 * t7
         + p.o6x * t1 * t2 * t5 * t7 + p.o6x * t1 * t3 * t4 * t7;
-    let t430 = p.o6x * t7 * t7 * t9;
-    let t431 = p.o6x * t6 * t6 * t9;
-    let t432 = t1 * t3 * t5 * t6 * t9 - t0 * t2 * t5 * t6 * t9 - t0 * t3 * t4 * t6 * t9
+    let t438 = p.o6x * t7 * t7 * t9;
+    let t439 = p.o6x * t6 * t6 * t9;
+    let t440 = t1 * t3 * t5 * t6 * t9 - t0 * t2 * t5 * t6 * t9 - t0 * t3 * t4 * t6 * t9
         - t1 * t2 * t4 * t6 * t9;
-    let t433 = p.o6x * t0 * t2 * t5 * t7 + p.o6x * t0 * t3 * t4 * t7
+    let t441 = p.o6x * t0 * t2 * t5 * t7 + p.o6x * t0 * t3 * t4 * t7
         + p.o6x * t1 * t2 * t4 * t7 - p.o6x * t1 * t3 * t5 * t7;
-    let t434 = t117
+    let t442 = t117
         * (t0 * t2 * t4 * t6 * t9 - t0 * t3 * t5 * t6 * t9 - t1 * t2 * t5 * t6 * t9
-            - t1 * t3 * t4 * t6 * t9) + t112 * t429 + t430 - t431 + t132 * t432
-        + t127 * t433;
-    let t435 = p.o6x * t7 * t7 * t8;
-    let t436 = p.o6x * t6 * t6 * t8;
-    let t437 = t117
+            - t1 * t3 * t4 * t6 * t9) + t112 * t437 + t438 - t439 + t132 * t440
+        + t127 * t441;
+    let t443 = p.o6x * t7 * t7 * t8;
+    let t444 = p.o6x * t6 * t6 * t8;
+    let t445 = t117
         * (t0 * t3 * t5 * t6 * t8 - t0 * t2 * t4 * t6 * t8 + t1 * t2 * t5 * t6 * t8
-            + t1 * t3 * t4 * t6 * t8) + t103 * t429 - t435 + t436 + t132 * t428
-        + t126 * t433;
-    let t438 = t218 * t428 + t126 * t434 - t217 * t432 - t127 * t437;
-    let t439 = p.o6x * t6 * t7;
-    let t440 = t56 * t117 + t51 * t429 + 2.0 * t439 + t67 * t132 + t66 * t433;
-    let t441 = t216 * t432 + t127 * t440 - t67 * t218 - t66 * t434;
-    let t442 = t67 * t217 + t66 * t437 - t216 * t428 - t126 * t440;
-    let t443 = p.m6 * (2.0 * t219 * t438 + 2.0 * t221 * t441 + 2.0 * t222 * t442);
-    let t444 = t67 * t263;
-    let t445 = p.i6xx * t67;
-    let t446 = p.i6xy * t428;
-    let t447 = p.i6xz * t432;
-    let t448 = t66 * (t445 + t446 + t447);
-    let t449 = t265 * t428;
-    let t450 = t126 * (p.i6xy * t67 + p.i6yy * t428 + p.i6yz * t432);
-    let t451 = t266 * t432;
-    let t452 = t127 * (p.i6xz * t67 + p.i6yz * t428 + p.i6zz * t432);
-    let t453 = t121 - t118 - t119 - t120 - t122 + t123 + t124 + t125;
-    let t454 = t117 * t342 - t211 + t132 * t453;
-    let t455 = t127 * t218 + t126 * t454 - t217 * t453 - t127 * t215;
-    let t456 = t216 * t453 - t66 * t454;
-    let t457 = t66 * t215 - t220;
-    let t458 = p.m6 * (2.0 * t219 * t455 + 2.0 * t221 * t456 + 2.0 * t222 * t457);
-    let t459 = p.i6xy * t127;
-    let t460 = p.i6xz * t453;
-    let t461 = t66 * (t459 + t460);
-    let t462 = t127 * t265;
-    let t463 = t126 * (p.i6yy * t127 + p.i6yz * t453);
-    let t464 = t266 * t453;
-    let t465 = t127 * (t264 + p.i6zz * t453);
-    let t466 = p.i3xy * t290;
-    let t467 = p.i3yz * t14;
-    let t468 = t140 * t282;
-    let t469 = t135 * t141;
-    let t470 = p.i4xy * t300;
-    let t471 = p.i4yz * t33;
-    let t472 = t164 * t295;
-    let t473 = t147 * t165;
-    let t474 = t207 * t324;
-    let t475 = t209 * t310;
-    let t476 = t33 * (p.i5xz * t7 + p.i5yz * t6);
-    let t477 = t267 * t324;
-    let t478 = t269 * t342;
-    let t479 = t271 * t346;
-    let t480 = p.m3 * (t468 + t469 + p.o3x * t2 * t135 + p.o3x * t3 * t139);
-    let t481 = t154 - t155;
-    let t482 = t159 + t160;
-    let t483 = p.m4 * (t472 + t473 + t147 * t481 + t153 * t482);
-    let t484 = t179 - t180;
-    let t485 = t184 - t183;
-    let t486 = p.m5
-        * (t192 * t382 + t176 * t484 + t196 * t384 + t177 * t485 + t198 * t385
-            + t178 * t482);
-    let t487 = t85 * t91;
-    let t488 = t94 * (t81 - t78 - t79 - t80);
-    let t489 = t43 - t16 - t17 - t42 - t83 + t84;
-    let t490 = t487 + t82 * t94 + t488 + t91 * t489;
-    let t491 = t85 * t90;
-    let t492 = t73 - t74 - t75 - t76;
-    let t493 = t94 * t492;
-    let t494 = t491 + t77 * t94 + t493 + t90 * t489;
-    let t495 = t6 * t8 * t490 + t6 * t9 * t494;
-    let t496 = t44 * t85;
-    let t497 = t94 * (t40 - t39);
-    let t498 = t496 + t41 * t94 + t497 + t44 * t489;
-    let t499 = -t6 * t9 * t498 - t7 * t490;
-    let t500 = t7 * t494 - t6 * t8 * t498;
-    let t501 = p.m6
-        * (t229 * t391 + t219 * t495 + t231 * t393 + t221 * t499 + t233 * t394
-            + t222 * t500);
-    let t502 = p.m4 * (t472 + t473 + t147 * t158 + t153 * t163);
-    let t503 = t179 - t180 + t181 - t182;
-    let t504 = t184 - t183 - t185 + t186;
-    let t505 = p.m5
-        * (t192 * t401 + t176 * t503 + t196 * t403 + t177 * t504 + t198 * t404
+            + t1 * t3 * t4 * t6 * t8) + t103 * t437 - t443 + t444 + t132 * t436
+        + t126 * t441;
+    let t446 = t218 * t436 + t126 * t442 - t217 * t440 - t127 * t445;
+    let t447 = p.o6x * t6 * t7;
+    let t448 = t56 * t117 + t51 * t437 + 2.0 * t447 + t67 * t132 + t66 * t441;
+    let t449 = t216 * t440 + t127 * t448 - t67 * t218 - t66 * t442;
+    let t450 = t67 * t217 + t66 * t445 - t216 * t436 - t126 * t448;
+    let t451 = p.m6 * (2.0 * t219 * t446 + 2.0 * t221 * t449 + 2.0 * t222 * t450);
+    let t452 = t67 * t263;
+    let t453 = p.i6xx * t67;
+    let t454 = p.i6xy * t436;
+    let t455 = p.i6xz * t440;
+    let t456 = t66 * (t453 + t454 + t455);
+    let t457 = t265 * t436;
+    let t458 = t126 * (p.i6xy * t67 + p.i6yy * t436 + p.i6yz * t440);
+    let t459 = t266 * t440;
+    let t460 = t127 * (p.i6xz * t67 + p.i6yz * t436 + p.i6zz * t440);
+    let t461 = t121 - t118 - t119 - t120 - t122 + t123 + t124 + t125;
+    let t462 = t117 * t350 - t211 + t132 * t461;
+    let t463 = t127 * t218 + t126 * t462 - t217 * t461 - t127 * t215;
+    let t464 = t216 * t461 - t66 * t462;
+    let t465 = t66 * t215 - t220;
+    let t466 = p.m6 * (2.0 * t219 * t463 + 2.0 * t221 * t464 + 2.0 * t222 * t465);
+    let t467 = p.i6xy * t127;
+    let t468 = p.i6xz * t461;
+    let t469 = t66 * (t467 + t468);
+    let t470 = t127 * t265;
+    let t471 = t126 * (p.i6yy * t127 + p.i6yz * t461);
+    let t472 = t266 * t461;
+    let t473 = t127 * (t264 + p.i6zz * t461);
+    let t474 = p.i3xy * t298;
+    let t475 = p.i3yz * t14;
+    let t476 = t140 * t290;
+    let t477 = t135 * t141;
+    let t478 = p.i4xy * t308;
+    let t479 = p.i4yz * t33;
+    let t480 = t164 * t303;
+    let t481 = t147 * t165;
+    let t482 = t207 * t332;
+    let t483 = t209 * t318;
+    let t484 = t33 * (p.i5xz * t7 + p.i5yz * t6);
+    let t485 = t267 * t332;
+    let t486 = t269 * t350;
+    let t487 = t271 * t354;
+    let t488 = p.m3 * (t476 + t477 + p.o3x * t2 * t135 + p.o3x * t3 * t139);
+    let t489 = t154 - t155;
+    let t490 = t159 + t160;
+    let t491 = p.m4 * (t480 + t481 + t147 * t489 + t153 * t490);
+    let t492 = t179 - t180;
+    let t493 = t184 - t183;
+    let t494 = p.m5
+        * (t192 * t390 + t176 * t492 + t196 * t392 + t177 * t493 + t198 * t393
+            + t178 * t490);
+    let t495 = t85 * t91;
+    let t496 = t94 * (t81 - t78 - t79 - t80);
+    let t497 = t43 - t16 - t17 - t42 - t83 + t84;
+    let t498 = t495 + t82 * t94 + t496 + t91 * t497;
+    let t499 = t85 * t90;
+    let t500 = t73 - t74 - t75 - t76;
+    let t501 = t94 * t500;
+    let t502 = t499 + t77 * t94 + t501 + t90 * t497;
+    let t503 = t6 * t8 * t498 + t6 * t9 * t502;
+    let t504 = t44 * t85;
+    let t505 = t94 * (t40 - t39);
+    let t506 = t504 + t41 * t94 + t505 + t44 * t497;
+    let t507 = -t6 * t9 * t506 - t7 * t498;
+    let t508 = t7 * t502 - t6 * t8 * t506;
+    let t509 = p.m6
+        * (t229 * t399 + t219 * t503 + t231 * t401 + t221 * t507 + t233 * t402
+            + t222 * t508);
+    let t510 = p.m4 * (t480 + t481 + t147 * t158 + t153 * t163);
+    let t511 = t179 - t180 + t181 - t182;
+    let t512 = t184 - t183 - t185 + t186;
+    let t513 = p.m5
+        * (t192 * t409 + t176 * t511 + t196 * t411 + t177 * t512 + t198 * t412
             + t163 * t178);
-    let t506 = -t45 - t46 - t92 - t93;
-    let t507 = t43 - t42 - t83 + t84;
-    let t508 = t487 + t488 + t82 * t506 + t91 * t507;
-    let t509 = t491 + t493 + t77 * t506 + t90 * t507;
-    let t510 = t6 * t8 * t508 + t6 * t9 * t509;
-    let t511 = t496 + t497 + t41 * t506 + t44 * t507;
-    let t512 = -t6 * t9 * t511 - t7 * t508;
-    let t513 = t7 * t509 - t6 * t8 * t511;
-    let t514 = p.m6
-        * (t229 * t410 + t219 * t510 + t231 * t412 + t221 * t512 + t233 * t413
-            + t222 * t513);
-    let t515 = -t187 - t188 - t189 - t190 - t191;
-    let t516 = p.c5x * t7 * t178;
-    let t517 = p.m5
-        * (t192 * t417 + t176 * t196 + t196 * t418 + t177 * t515 + t198 * t419 + t516);
-    let t518 = t67 * t207;
-    let t519 = p.i5xx * t6 - t208;
-    let t520 = t66 * t519;
-    let t521 = t209 * t415;
-    let t522 = t206 - p.i5yy * t7;
-    let t523 = t67 * t522;
-    let t524 = p.i5xz * t6;
-    let t525 = p.i5yz * t7;
-    let t526 = t22 * (t524 - t525);
-    let t527 = p.o6x * t3 * t5 * t7 - p.o6x * t2 * t4 * t7;
-    let t528 = p.o6x * t2 * t5 * t7 + p.o6x * t3 * t4 * t7;
-    let t529 = t430 - t431 + t85 * (t2 * t4 * t6 * t9 - t3 * t5 * t6 * t9) + t82 * t527
-        + t94 * (-t2 * t5 * t6 * t9 - t3 * t4 * t6 * t9) + t91 * t528;
-    let t530 = t436 - t435 + t85 * (t3 * t5 * t6 * t8 - t2 * t4 * t6 * t8) + t77 * t527
-        + t94 * (t2 * t5 * t6 * t8 + t3 * t4 * t6 * t8) + t90 * t528;
-    let t531 = t6 * t8 * t529 - t7 * t8 * t228 - t7 * t9 * t227 + t6 * t9 * t530;
-    let t532 = 2.0 * t439 + (t3 * t5 * t7 - t2 * t4 * t7) * t85 + t41 * t527
-        + (t3 * t4 * t7 + t2 * t5 * t7) * t94 + t44 * t528;
-    let t533 = t7 * t9 * t226 - t6 * t9 * t532 - t6 * t228 - t7 * t529;
-    let t534 = t6 * t227 + t7 * t530 + t7 * t8 * t226 - t6 * t8 * t532;
-    let t535 = p.m6
-        * (t229 * t438 + t219 * t531 + t231 * t441 + t221 * t533 + t233 * t442
-            + t222 * t534);
-    let t536 = t67 * t267;
-    let t537 = p.i6xx * t6;
-    let t538 = p.i6xy * t7 * t8;
-    let t539 = p.i6xz * t7 * t9;
-    let t540 = t537 - t538 + t539;
-    let t541 = t66 * t540;
-    let t542 = t269 * t428;
-    let t543 = p.i6xy * t6 - p.i6yy * t7 * t8 + p.i6yz * t7 * t9;
-    let t544 = t126 * t543;
-    let t545 = t271 * t432;
-    let t546 = p.i6xz * t6 - p.i6yz * t7 * t8 + p.i6zz * t7 * t9;
-    let t547 = t127 * t546;
-    let t548 = t85 * t492 - t211 + t94 * (t89 - t86 - t87 - t88);
-    let t549 = t6 * t8 * t548 - t6 * t9 * t228 + t6 * t8 * t227 + t6 * t9 * t225;
-    let t550 = -t232 - t7 * t548;
-    let t551 = t230 + t7 * t225;
-    let t552 = p.m6
-        * (t229 * t455 + t219 * t549 + t231 * t456 + t221 * t550 + t233 * t457
-            + t222 * t551);
-    let t553 = p.i6xy * t6 * t9;
-    let t554 = p.i6xz * t6 * t8;
-    let t555 = -t553 - t554;
-    let t556 = t66 * t555;
-    let t557 = t127 * t269;
-    let t558 = -t270 - p.i6yy * t6 * t9;
-    let t559 = t126 * t558;
-    let t560 = t271 * t453;
-    let t561 = -t268 - p.i6zz * t6 * t8;
-    let t562 = t127 * t561;
-    let t563 = p.m3 * (p.c3z * t282 - p.c3x * t135);
-    let t564 = t168 * t295;
-    let t565 = t147 * t169;
-    let t566 = p.m4 * (t564 + t565);
-    let t567 = p.m5 * (t199 * t321 + t200 * t328 + t201 * t331);
-    let t568 = p.m6 * (t236 * t354 + t245 * t360 + t254 * t363);
-    let t569 = p.m4 * (t564 + t565 + t147 * t166 + t153 * t167);
-    let t570 = t181 - t182;
-    let t571 = t186 - t185;
-    let t572 = p.m5
-        * (t199 * t401 + t176 * t570 + t200 * t403 + t177 * t571 + t201 * t404
+    let t514 = -t45 - t46 - t92 - t93;
+    let t515 = t43 - t42 - t83 + t84;
+    let t516 = t495 + t496 + t82 * t514 + t91 * t515;
+    let t517 = t499 + t501 + t77 * t514 + t90 * t515;
+    let t518 = t6 * t8 * t516 + t6 * t9 * t517;
+    let t519 = t504 + t505 + t41 * t514 + t44 * t515;
+    let t520 = -t6 * t9 * t519 - t7 * t516;
+    let t521 = t7 * t517 - t6 * t8 * t519;
+    let t522 = p.m6
+        * (t229 * t418 + t219 * t518 + t231 * t420 + t221 * t520 + t233 * t421
+            + t222 * t521);
+    let t523 = -t187 - t188 - t189 - t190 - t191;
+    let t524 = p.c5x * t7 * t178;
+    let t525 = p.m5
+        * (t192 * t425 + t176 * t196 + t196 * t426 + t177 * t523 + t198 * t427 + t524);
+    let t526 = t67 * t207;
+    let t527 = p.i5xx * t6 - t208;
+    let t528 = t66 * t527;
+    let t529 = t209 * t423;
+    let t530 = t206 - p.i5yy * t7;
+    let t531 = t67 * t530;
+    let t532 = p.i5xz * t6;
+    let t533 = p.i5yz * t7;
+    let t534 = t22 * (t532 - t533);
+    let t535 = p.o6x * t3 * t5 * t7 - p.o6x * t2 * t4 * t7;
+    let t536 = p.o6x * t2 * t5 * t7 + p.o6x * t3 * t4 * t7;
+    let t537 = t438 - t439 + t85 * (t2 * t4 * t6 * t9 - t3 * t5 * t6 * t9) + t82 * t535
+        + t94 * (-t2 * t5 * t6 * t9 - t3 * t4 * t6 * t9) + t91 * t536;
+    let t538 = t444 - t443 + t85 * (t3 * t5 * t6 * t8 - t2 * t4 * t6 * t8) + t77 * t535
+        + t94 * (t2 * t5 * t6 * t8 + t3 * t4 * t6 * t8) + t90 * t536;
+    let t539 = t6 * t8 * t537 - t7 * t8 * t228 - t7 * t9 * t227 + t6 * t9 * t538;
+    let t540 = 2.0 * t447 + (t3 * t5 * t7 - t2 * t4 * t7) * t85 + t41 * t535
+        + (t3 * t4 * t7 + t2 * t5 * t7) * t94 + t44 * t536;
+    let t541 = t7 * t9 * t226 - t6 * t9 * t540 - t6 * t228 - t7 * t537;
+    let t542 = t6 * t227 + t7 * t538 + t7 * t8 * t226 - t6 * t8 * t540;
+    let t543 = p.m6
+        * (t229 * t446 + t219 * t539 + t231 * t449 + t221 * t541 + t233 * t450
+            + t222 * t542);
+    let t544 = t67 * t267;
+    let t545 = p.i6xy * t7 * t8;
+    let t546 = p.i6xz * t7 * t9;
+    let t547 = t284 - t545 + t546;
+    let t548 = t66 * t547;
+    let t549 = t269 * t436;
+    let t550 = p.i6xy * t6 - p.i6yy * t7 * t8 + p.i6yz * t7 * t9;
+    let t551 = t126 * t550;
+    let t552 = t271 * t440;
+    let t553 = p.i6xz * t6 - p.i6yz * t7 * t8 + p.i6zz * t7 * t9;
+    let t554 = t127 * t553;
+    let t555 = t85 * t500 - t211 + t94 * (t89 - t86 - t87 - t88);
+    let t556 = t6 * t8 * t555 - t6 * t9 * t228 + t6 * t8 * t227 + t6 * t9 * t225;
+    let t557 = -t232 - t7 * t555;
+    let t558 = t230 + t7 * t225;
+    let t559 = p.m6
+        * (t229 * t463 + t219 * t556 + t231 * t464 + t221 * t557 + t233 * t465
+            + t222 * t558);
+    let t560 = p.i6xy * t6 * t9;
+    let t561 = p.i6xz * t6 * t8;
+    let t562 = -t560 - t561;
+    let t563 = t66 * t562;
+    let t564 = t127 * t269;
+    let t565 = -t270 - p.i6yy * t6 * t9;
+    let t566 = t126 * t565;
+    let t567 = t271 * t461;
+    let t568 = -t268 - p.i6zz * t6 * t8;
+    let t569 = t127 * t568;
+    let t570 = p.m3 * (p.c3z * t290 - p.c3x * t135);
+    let t571 = t168 * t303;
+    let t572 = t147 * t169;
+    let t573 = p.m4 * (t571 + t572);
+    let t574 = p.m5 * (t199 * t329 + t200 * t336 + t201 * t339);
+    let t575 = p.m6 * (t236 * t362 + t245 * t368 + t254 * t371);
+    let t576 = p.m4 * (t571 + t572 + t147 * t166 + t153 * t167);
+    let t577 = t181 - t182;
+    let t578 = t186 - t185;
+    let t579 = p.m5
+        * (t199 * t409 + t176 * t577 + t200 * t411 + t177 * t578 + t201 * t412
             + t167 * t178);
-    let t573 = p.o4x * t5 * t9 - p.o4x * t4 * t7 * t8 + p.o4z * t4 * t9
+    let t580 = p.o4x * t5 * t9 - p.o4x * t4 * t7 * t8 + p.o4z * t4 * t9
         + p.o4z * t5 * t7 * t8;
-    let t574 = p.o4x * t4 * t7 * t9 + p.o4x * t5 * t8 + p.o4z * t4 * t8
+    let t581 = p.o4x * t4 * t7 * t9 + p.o4x * t5 * t8 + p.o4z * t4 * t8
         - p.o4z * t5 * t7 * t9;
-    let t575 = p.m6
-        * (t236 * t410 + t219 * t570 + t245 * t412 + t221 * t573 + t254 * t413
-            + t222 * t574);
-    let t576 = -t189 - t190 - t191;
-    let t577 = p.m5
-        * (t516 + t199 * t417 + t176 * t200 + t200 * t418 + t177 * t576 + t201 * t419);
-    let t578 = p.c6y * t7 * t9;
-    let t579 = p.c6z * t7 * t8;
-    let t580 = -t193 - t194 - t578 - t579;
-    let t581 = p.o6x * t7 * t9;
-    let t582 = p.c6x * t7 * t9;
-    let t583 = p.c6z * t6;
-    let t584 = t581 - p.o4x * t5 * t6 * t8 - p.o4z * t4 * t6 * t8 + t582 - t583;
-    let t585 = p.o6x * t7 * t8;
-    let t586 = p.c6x * t7 * t8;
-    let t587 = p.c6y * t6;
-    let t588 = p.o4x * t5 * t6 * t9 + p.o4z * t4 * t6 * t9 + t585 + t586 + t587;
-    let t589 = p.m6
-        * (t236 * t438 + t219 * t580 + t245 * t441 + t221 * t584 + t254 * t442
-            + t222 * t588);
-    let t590 = p.c6y * t6 * t8 - p.c6z * t6 * t9;
-    let t591 = t219 * t590;
-    let t592 = t247 - t246 + t248 + t249 - t250 - t251 - t252;
-    let t593 = t237 + t238 + t239 - t240 + t241 + t242 + t243;
-    let t594 = p.m6
-        * (t236 * t455 + t591 + t245 * t456 + t221 * t592 + t254 * t457 + t222 * t593);
-    let t595 = p.m4 * (p.c4z * t295 - p.c4x * t147);
-    let t596 = p.m5 * (p.c5z * t6 * t321 - p.c5z * t7 * t328 + t202 * t331);
-    let t597 = p.m6 * (t255 * t354 + t256 * t360 + t257 * t363);
-    let t598 = p.m5 * (p.c5z * t6 * t382 - p.c5z * t7 * t384 + t202 * t385);
-    let t599 = p.m6 * (t255 * t391 + t256 * t393 + t257 * t394);
-    let t600 = p.m5
-        * (t516 - p.c5z * t7 * t176 + p.c5z * t6 * t417 - p.c5z * t6 * t177
-            - p.c5z * t7 * t418 + t202 * t419);
-    let t601 = -t578 - t579;
-    let t602 = t581 + t582 - t583;
-    let t603 = t585 + t586 + t587;
-    let t604 = p.m6
-        * (t255 * t438 + t219 * t601 + t256 * t441 + t221 * t602 + t257 * t442
-            + t222 * t603);
-    let t605 = -t250 - t251 - t252;
-    let t606 = t241 + t242 + t243;
-    let t607 = p.m6
-        * (t591 + t255 * t455 + t256 * t456 + t221 * t605 + t257 * t457 + t222 * t606);
-    let t608 = p.m5 * p.c5x * t328;
-    let t609 = p.m6 * (t258 * t354 + t261 * t360 + t262 * t363);
-    let t610 = t272 * t324;
-    let t611 = t274 * t342;
-    let t612 = t276 * t346;
-    let t613 = p.m5 * p.c5x * t384;
-    let t614 = p.m6 * (t258 * t391 + t261 * t393 + t262 * t394);
-    let t615 = p.m5 * p.c5x * t403;
-    let t616 = p.m6 * (t258 * t410 + t261 * t412 + t262 * t413);
-    let t617 = p.c6z * t8 + p.c6y * t9;
-    let t618 = -t259 - t260;
-    let t619 = p.m6
-        * (t258 * t455 + t219 * t617 + t261 * t456 + t221 * t262 + t262 * t457
-            + t222 * t618);
-    let t620 = p.i6xy * t8;
-    let t621 = p.i6xz * t9;
-    let t622 = t620 - t621;
-    let t623 = t66 * t622;
-    let t624 = t127 * t274;
-    let t625 = p.i6yy * t8 - t275;
-    let t626 = t126 * t625;
-    let t627 = t276 * t453;
-    let t628 = t273 - p.i6zz * t9;
-    let t629 = t127 * t628;
-    let t630 = p.m6 * (p.c6y * t363 - p.c6z * t360);
-    let t631 = p.m6 * (p.c6y * t394 - p.c6z * t393);
-    let t632 = p.m6 * (p.c6y * t413 - p.c6z * t412);
-    let t633 = p.m6 * (p.c6y * t442 - p.c6z * t441);
-    let t634 = p.m3 * (2.0 * p.o3x * t2 * t140 + 2.0 * p.o3x * t3 * t141);
-    let t635 = p.m4 * (2.0 * t164 * t481 + 2.0 * t165 * t482);
-    let t636 = p.m5 * (2.0 * t192 * t484 + 2.0 * t196 * t485 + 2.0 * t198 * t482);
-    let t637 = p.m6 * (2.0 * t229 * t495 + 2.0 * t231 * t499 + 2.0 * t233 * t500);
-    let t638 = p.m4 * (2.0 * t158 * t164 + 2.0 * t163 * t165);
-    let t639 = p.m5 * (2.0 * t192 * t503 + 2.0 * t196 * t504 + 2.0 * t163 * t198);
-    let t640 = p.m6 * (2.0 * t229 * t510 + 2.0 * t231 * t512 + 2.0 * t233 * t513);
-    let t641 = p.c5x * t7 * t198;
-    let t642 = p.m5 * (2.0 * t192 * t196 + 2.0 * t196 * t515 + 2.0 * t641);
-    let t643 = t6 * t207;
-    let t644 = t7 * t519;
-    let t645 = t7 * t209;
-    let t646 = t6 * t522;
-    let t647 = p.m6 * (2.0 * t229 * t531 + 2.0 * t231 * t533 + 2.0 * t233 * t534);
-    let t648 = t6 * t267;
-    let t649 = t7 * t540;
-    let t650 = t7 * t8 * t269;
-    let t651 = t6 * t8 * t543;
-    let t652 = t7 * t9 * t271;
-    let t653 = t6 * t9 * t546;
-    let t654 = p.m6 * (2.0 * t229 * t549 + 2.0 * t231 * t550 + 2.0 * t233 * t551);
-    let t655 = t7 * t555;
-    let t656 = t6 * t9 * t269;
-    let t657 = t6 * t8 * t558;
-    let t658 = t6 * t8 * t271;
-    let t659 = t6 * t9 * t561;
-    let t660 = p.m4 * (t158 * t168 + t164 * t166 + t163 * t169 + t165 * t167);
-    let t661 = p.m5
-        * (t199 * t503 + t192 * t570 + t200 * t504 + t196 * t571 + t163 * t201
-            + t167 * t198);
-    let t662 = p.m6
-        * (t236 * t510 + t229 * t570 + t245 * t512 + t231 * t573 + t254 * t513
-            + t233 * t574);
-    let t663 = p.c5x * t7 * t201;
+    let t582 = p.m6
+        * (t236 * t418 + t219 * t577 + t245 * t420 + t221 * t580 + t254 * t421
+            + t222 * t581);
+    let t583 = -t189 - t190 - t191;
+    let t584 = p.m5
+        * (t524 + t199 * t425 + t176 * t200 + t200 * t426 + t177 * t583 + t201 * t427);
+    let t585 = p.c6y * t7 * t9;
+    let t586 = p.c6z * t7 * t8;
+    let t587 = -t193 - t194 - t585 - t586;
+    let t588 = p.o6x * t7 * t9;
+    let t589 = p.c6x * t7 * t9;
+    let t590 = p.c6z * t6;
+    let t591 = t588 - p.o4x * t5 * t6 * t8 - p.o4z * t4 * t6 * t8 + t589 - t590;
+    let t592 = p.o6x * t7 * t8;
+    let t593 = p.c6x * t7 * t8;
+    let t594 = p.c6y * t6;
+    let t595 = p.o4x * t5 * t6 * t9 + p.o4z * t4 * t6 * t9 + t592 + t593 + t594;
+    let t596 = p.m6
+        * (t236 * t446 + t219 * t587 + t245 * t449 + t221 * t591 + t254 * t450
+            + t222 * t595);
+    let t597 = p.c6y * t6 * t8 - p.c6z * t6 * t9;
+    let t598 = t219 * t597;
+    let t599 = t247 - t246 + t248 + t249 - t250 - t251 - t252;
+    let t600 = t237 + t238 + t239 - t240 + t241 + t242 + t243;
+    let t601 = p.m6
+        * (t236 * t463 + t598 + t245 * t464 + t221 * t599 + t254 * t465 + t222 * t600);
+    let t602 = p.m4 * (p.c4z * t303 - p.c4x * t147);
+    let t603 = p.m5 * (p.c5z * t6 * t329 - p.c5z * t7 * t336 + t202 * t339);
+    let t604 = p.m6 * (t255 * t362 + t256 * t368 + t257 * t371);
+    let t605 = p.m5 * (p.c5z * t6 * t390 - p.c5z * t7 * t392 + t202 * t393);
+    let t606 = p.m6 * (t255 * t399 + t256 * t401 + t257 * t402);
+    let t607 = p.m5
+        * (t524 - p.c5z * t7 * t176 + p.c5z * t6 * t425 - p.c5z * t6 * t177
+            - p.c5z * t7 * t426 + t202 * t427);
+    let t608 = -t585 - t586;
+    let t609 = t588 + t589 - t590;
+    let t610 = t592 + t593 + t594;
+    let t611 = p.m6
+        * (t255 * t446 + t219 * t608 + t256 * t449 + t221 * t609 + t257 * t450
+            + t222 * t610);
+    let t612 = -t250 - t251 - t252;
+    let t613 = t241 + t242 + t243;
+    let t614 = p.m6
+        * (t598 + t255 * t463 + t256 * t464 + t221 * t612 + t257 * t465 + t222 * t613);
+    let t615 = p.m5 * p.c5x * t336;
+    let t616 = p.m6 * (t258 * t362 + t261 * t368 + t262 * t371);
+    let t617 = t272 * t332;
+    let t618 = t274 * t350;
+    let t619 = t276 * t354;
+    let t620 = p.m5 * p.c5x * t392;
+    let t621 = p.m6 * (t258 * t399 + t261 * t401 + t262 * t402);
+    let t622 = p.m5 * p.c5x * t411;
+    let t623 = p.m6 * (t258 * t418 + t261 * t420 + t262 * t421);
+    let t624 = -t259 - t260;
+    let t625 = p.m6
+        * (t258 * t463 + t219 * t277 + t261 * t464 + t221 * t262 + t262 * t465
+            + t222 * t624);
+    let t626 = t66 * t282;
+    let t627 = t127 * t274;
+    let t628 = p.i6yy * t8 - t275;
+    let t629 = t126 * t628;
+    let t630 = t276 * t461;
+    let t631 = t273 - p.i6zz * t9;
+    let t632 = t127 * t631;
+    let t633 = p.m6 * (p.c6y * t371 - p.c6z * t368);
+    let t634 = p.m6 * (p.c6y * t402 - p.c6z * t401);
+    let t635 = p.m6 * (p.c6y * t421 - p.c6z * t420);
+    let t636 = p.m6 * (p.c6y * t450 - p.c6z * t449);
+    let t637 = p.m3 * (2.0 * p.o3x * t2 * t140 + 2.0 * p.o3x * t3 * t141);
+    let t638 = p.m4 * (2.0 * t164 * t489 + 2.0 * t165 * t490);
+    let t639 = p.m5 * (2.0 * t192 * t492 + 2.0 * t196 * t493 + 2.0 * t198 * t490);
+    let t640 = p.m6 * (2.0 * t229 * t503 + 2.0 * t231 * t507 + 2.0 * t233 * t508);
+    let t641 = p.m4 * (2.0 * t158 * t164 + 2.0 * t163 * t165);
+    let t642 = p.m5 * (2.0 * t192 * t511 + 2.0 * t196 * t512 + 2.0 * t163 * t198);
+    let t643 = p.m6 * (2.0 * t229 * t518 + 2.0 * t231 * t520 + 2.0 * t233 * t521);
+    let t644 = p.c5x * t7 * t198;
+    let t645 = p.m5 * (2.0 * t192 * t196 + 2.0 * t196 * t523 + 2.0 * t644);
+    let t646 = t6 * t207;
+    let t647 = t7 * t527;
+    let t648 = t7 * t209;
+    let t649 = t6 * t530;
+    let t650 = p.m6 * (2.0 * t229 * t539 + 2.0 * t231 * t541 + 2.0 * t233 * t542);
+    let t651 = t6 * t267;
+    let t652 = t7 * t547;
+    let t653 = t7 * t8 * t269;
+    let t654 = t6 * t8 * t550;
+    let t655 = t7 * t9 * t271;
+    let t656 = t6 * t9 * t553;
+    let t657 = p.m6 * (2.0 * t229 * t556 + 2.0 * t231 * t557 + 2.0 * t233 * t558);
+    let t658 = t7 * t562;
+    let t659 = t6 * t9 * t269;
+    let t660 = t6 * t8 * t565;
+    let t661 = t6 * t8 * t271;
+    let t662 = t6 * t9 * t568;
+    let t663 = p.m4 * (t158 * t168 + t164 * t166 + t163 * t169 + t165 * t167);
     let t664 = p.m5
-        * (t641 + t196 * t199 + t192 * t200 + t200 * t515 + t196 * t576 + t663);
+        * (t199 * t511 + t192 * t577 + t200 * t512 + t196 * t578 + t163 * t201
+            + t167 * t198);
     let t665 = p.m6
-        * (t236 * t531 + t229 * t580 + t245 * t533 + t231 * t584 + t254 * t534
-            + t233 * t588);
-    let t666 = t229 * t590;
-    let t667 = p.m6
-        * (t236 * t549 + t666 + t245 * t550 + t231 * t592 + t254 * t551 + t233 * t593);
-    let t668 = p.m4 * (p.c4z * t481 - p.c4x * t482);
-    let t669 = p.m5 * (p.c5z * t6 * t484 - p.c5z * t7 * t485 + t202 * t482);
-    let t670 = p.m6 * (t255 * t495 + t256 * t499 + t257 * t500);
-    let t671 = p.c5x * t7 * t202;
-    let t672 = p.m5 * (t641 - p.c5z * t7 * t192 - p.c5z * t7 * t515 + t671);
-    let t673 = p.m6
-        * (t255 * t531 + t229 * t601 + t256 * t533 + t231 * t602 + t257 * t534
-            + t233 * t603);
-    let t674 = p.m6
-        * (t666 + t255 * t549 + t256 * t550 + t231 * t605 + t257 * t551 + t233 * t606);
-    let t675 = p.m5 * p.c5x * t485;
-    let t676 = p.m6 * (t258 * t495 + t261 * t499 + t262 * t500);
-    let t677 = p.m5 * p.c5x * t504;
-    let t678 = p.m6 * (t258 * t510 + t261 * t512 + t262 * t513);
-    let t679 = t6 * t272;
-    let t680 = t7 * t8 * t274;
-    let t681 = t7 * t9 * t276;
-    let t682 = p.m6
-        * (t258 * t549 + t229 * t617 + t261 * t550 + t231 * t262 + t262 * t551
-            + t233 * t618);
-    let t683 = t7 * t622;
-    let t684 = t6 * t9 * t274;
-    let t685 = t6 * t8 * t625;
-    let t686 = t6 * t8 * t276;
-    let t687 = t6 * t9 * t628;
-    let t688 = p.m6 * (p.c6y * t500 - p.c6z * t499);
-    let t689 = p.m6 * (p.c6y * t513 - p.c6z * t512);
-    let t690 = p.m6 * (p.c6y * t534 - p.c6z * t533);
-    let t691 = p.m4 * (2.0 * t166 * t168 + 2.0 * t167 * t169);
-    let t692 = p.m5 * (2.0 * t199 * t570 + 2.0 * t200 * t571 + 2.0 * t167 * t201);
-    let t693 = p.m6 * (2.0 * t236 * t570 + 2.0 * t245 * t573 + 2.0 * t254 * t574);
-    let t694 = p.m5 * (2.0 * t663 + 2.0 * t199 * t200 + 2.0 * t200 * t576);
-    let t695 = p.m6 * (2.0 * t236 * t580 + 2.0 * t245 * t584 + 2.0 * t254 * t588);
-    let t696 = t236 * t590;
-    let t697 = p.m6 * (2.0 * t696 + 2.0 * t245 * t592 + 2.0 * t254 * t593);
-    let t698 = p.m5 * (t663 + t671 - p.c5z * t7 * t199 - p.c5z * t7 * t576);
-    let t699 = p.m6
-        * (t255 * t580 + t236 * t601 + t256 * t584 + t245 * t602 + t257 * t588
-            + t254 * t603);
-    let t700 = t255 * t590;
+        * (t236 * t518 + t229 * t577 + t245 * t520 + t231 * t580 + t254 * t521
+            + t233 * t581);
+    let t666 = p.c5x * t7 * t201;
+    let t667 = p.m5
+        * (t644 + t196 * t199 + t192 * t200 + t200 * t523 + t196 * t583 + t666);
+    let t668 = p.m6
+        * (t236 * t539 + t229 * t587 + t245 * t541 + t231 * t591 + t254 * t542
+            + t233 * t595);
+    let t669 = t229 * t597;
+    let t670 = p.m6
+        * (t236 * t556 + t669 + t245 * t557 + t231 * t599 + t254 * t558 + t233 * t600);
+    let t671 = p.m4 * (p.c4z * t489 - p.c4x * t490);
+    let t672 = p.m5 * (p.c5z * t6 * t492 - p.c5z * t7 * t493 + t202 * t490);
+    let t673 = p.m6 * (t255 * t503 + t256 * t507 + t257 * t508);
+    let t674 = p.c5x * t7 * t202;
+    let t675 = p.m5 * (t644 - p.c5z * t7 * t192 - p.c5z * t7 * t523 + t674);
+    let t676 = p.m6
+        * (t255 * t539 + t229 * t608 + t256 * t541 + t231 * t609 + t257 * t542
+            + t233 * t610);
+    let t677 = p.m6
+        * (t669 + t255 * t556 + t256 * t557 + t231 * t612 + t257 * t558 + t233 * t613);
+    let t678 = p.m5 * p.c5x * t493;
+    let t679 = p.m6 * (t258 * t503 + t261 * t507 + t262 * t508);
+    let t680 = p.m5 * p.c5x * t512;
+    let t681 = p.m6 * (t258 * t518 + t261 * t520 + t262 * t521);
+    let t682 = t6 * t272;
+    let t683 = t7 * t8 * t274;
+    let t684 = t7 * t9 * t276;
+    let t685 = p.m6
+        * (t258 * t556 + t229 * t277 + t261 * t557 + t231 * t262 + t262 * t558
+            + t233 * t624);
+    let t686 = t6 * t9 * t274;
+    let t687 = t6 * t8 * t628;
+    let t688 = t6 * t8 * t276;
+    let t689 = t6 * t9 * t631;
+    let t690 = p.m6 * (p.c6y * t508 - p.c6z * t507);
+    let t691 = p.m6 * (p.c6y * t521 - p.c6z * t520);
+    let t692 = p.m6 * (p.c6y * t542 - p.c6z * t541);
+    let t693 = p.m4 * (2.0 * t166 * t168 + 2.0 * t167 * t169);
+    let t694 = p.m5 * (2.0 * t199 * t577 + 2.0 * t200 * t578 + 2.0 * t167 * t201);
+    let t695 = p.m6 * (2.0 * t236 * t577 + 2.0 * t245 * t580 + 2.0 * t254 * t581);
+    let t696 = p.m5 * (2.0 * t666 + 2.0 * t199 * t200 + 2.0 * t200 * t583);
+    let t697 = p.m6 * (2.0 * t236 * t587 + 2.0 * t245 * t591 + 2.0 * t254 * t595);
+    let t698 = t236 * t597;
+    let t699 = p.m6 * (2.0 * t698 + 2.0 * t245 * t599 + 2.0 * t254 * t600);
+    let t700 = p.m5 * (t666 + t674 - p.c5z * t7 * t199 - p.c5z * t7 * t583);
     let t701 = p.m6
-        * (t696 + t700 + t256 * t592 + t245 * t605 + t257 * t593 + t254 * t606);
-    let t702 = p.m5 * p.c5x * t571;
-    let t703 = p.m6 * (t258 * t570 + t261 * t573 + t262 * t574);
-    let t704 = t258 * t590;
-    let t705 = p.m6
-        * (t704 + t236 * t617 + t261 * t592 + t245 * t262 + t262 * t593 + t254 * t618);
-    let t706 = p.m6 * (p.c6y * t574 - p.c6z * t573);
-    let t707 = p.m6 * (p.c6y * t588 - p.c6z * t584);
-    let t708 = p.m5 * p.c5x * t7 * t202;
-    let t709 = p.m6 * (2.0 * t255 * t601 + 2.0 * t256 * t602 + 2.0 * t257 * t603);
-    let t710 = p.m6 * (2.0 * t700 + 2.0 * t256 * t605 + 2.0 * t257 * t606);
-    let t711 = p.m6
-        * (t704 + t255 * t617 + t261 * t605 + t256 * t262 + t262 * t606 + t257 * t618);
-    let t712 = p.o6x * p.m6 * p.c6y * t7 * t8;
-    let t713 = p.o6x * p.m6 * p.c6z * t7 * t9;
-    let t714 = p.m6 * p.c6x * p.c6y * t7 * t8;
-    let t715 = p.m6 * p.c6x * p.c6z * t7 * t9;
-    let t716 = p.m6 * p.c6y * p.c6y * t6;
-    let t717 = p.m6 * p.c6z * p.c6z * t6;
-    let t718 = p.m6 * p.c6y * p.c6z * t9 * t9;
-    let t719 = p.m6 * p.c6y * p.c6z * t8 * t8;
-    let t720 = p.m6 * p.c6y * p.c6y * t8 * t9;
-    let t721 = p.m6 * p.c6z * p.c6z * t8 * t9;
-    let t722 = p.i6yy * t8 * t9;
-    let t723 = p.i6yz * t9 * t9;
-    let t724 = p.i6yz * t8 * t8;
-    let t725 = p.i6zz * t8 * t9;
-    let t726 = t277 - 0.5 * t278 - 0.5 * t279 - 0.5 * t280 + 0.5 * t281 + 0.5 * t289
-        + 0.5 * t291 + 0.5 * t292 + 0.5 * t293 + 0.5 * t294 + 0.5 * t305 + 0.5 * t306
-        + 0.5 * t307 + 0.5 * t308 + 0.5 * t309 + 0.5 * t332 + 0.5 * t333 + 0.5 * t334
-        + 0.5 * t335 + 0.5 * t336 + 0.5 * t337 + 0.5 * t341 + 0.5 * t364 + 0.5 * t365
-        + 0.5 * t369 + 0.5 * t370 + 0.5 * t371 + 0.5 * t372 + 0.5 * t373;
-    let t727 = 0.5 * t291 + 0.5 * t292 + 0.5 * t293 + 0.5 * t294 + 0.5 * t306
-        + 0.5 * t307 + 0.5 * t308 + 0.5 * t309 + 0.5 * t333 + 0.5 * t334 + 0.5 * t335
-        + 0.5 * t336 + 0.5 * t337 + 0.5 * t341 + 0.5 * t365 + 0.5 * t369 + 0.5 * t370
-        + 0.5 * t371 + 0.5 * t372 + 0.5 * t373 + 0.5 * t374 + 0.5 * t377 + 0.5 * t386
-        + 0.5 * t395;
-    let t728 = 0.5 * t306 + 0.5 * t307 + 0.5 * t308 + 0.5 * t309 + 0.5 * t333
-        + 0.5 * t334 + 0.5 * t335 + 0.5 * t336 + 0.5 * t337 + 0.5 * t341 + 0.5 * t365
-        + 0.5 * t369 + 0.5 * t370 + 0.5 * t371 + 0.5 * t372 + 0.5 * t373 + 0.5 * t396
-        + 0.5 * t405 + 0.5 * t414;
-    let t729 = 0.5 * t420 + 0.5 * t421 + 0.5 * t422 + 0.5 * t423 + 0.5 * t424
-        + 0.5 * t427 + 0.5 * t443 + 0.5 * t444 + 0.5 * t448 + 0.5 * t449 + 0.5 * t450
-        + 0.5 * t451 + 0.5 * t452;
-    let t730 = 0.5 * t458 + 0.5 * t461 + 0.5 * t462 + 0.5 * t463 + 0.5 * t464
-        + 0.5 * t465;
-    let t731 = t466 + t467 + t470 + t471 + t474 + t475 + t476 + t477 + t478 + t479
-        + 0.5 * t480 + 0.5 * t483 + 0.5 * t486 + 0.5 * t501 + 0.5 * t563 + 0.5 * t566
-        + 0.5 * t567 + 0.5 * t568;
-    let t732 = t470 + t471 + t474 + t475 + t476 + t477 + t478 + t479 + 0.5 * t502
-        + 0.5 * t505 + 0.5 * t514 + 0.5 * t595 + 0.5 * t596 + 0.5 * t597;
-    let t733 = 0.5 * t338 + 0.5 * t339 + 0.5 * t340 + 0.5 * t517 + 0.5 * t518
-        + 0.5 * t520 + 0.5 * t521 + 0.5 * t523 + 0.5 * t526 + 0.5 * t535 + 0.5 * t536
-        + 0.5 * t541 + 0.5 * t542 + 0.5 * t544 + 0.5 * t545 + 0.5 * t547 + 0.5 * t608
-        + 0.5 * t609 + 0.5 * t610 + 0.5 * t611 + 0.5 * t612;
-    let t734 = 0.5 * t366 + 0.5 * t367 + 0.5 * t368 + 0.5 * t552 + 0.5 * t556
-        + 0.5 * t557 + 0.5 * t559 + 0.5 * t560 + 0.5 * t562 + 0.5 * t630;
-    let t735 = t470 + t471 + t474 + t475 + t476 + t477 + t478 + t479 + 0.5 * t569
-        + 0.5 * t572 + 0.5 * t575 + 0.5 * t595 + 0.5 * t598 + 0.5 * t599;
-    let t736 = 0.5 * t338 + 0.5 * t339 + 0.5 * t340 + 0.5 * t518 + 0.5 * t520
-        + 0.5 * t521 + 0.5 * t523 + 0.5 * t526 + 0.5 * t536 + 0.5 * t541 + 0.5 * t542
-        + 0.5 * t544 + 0.5 * t545 + 0.5 * t547 + 0.5 * t577 + 0.5 * t589 + 0.5 * t610
-        + 0.5 * t611 + 0.5 * t612 + 0.5 * t613 + 0.5 * t614;
-    let t737 = 0.5 * t366 + 0.5 * t367 + 0.5 * t368 + 0.5 * t556 + 0.5 * t557
-        + 0.5 * t559 + 0.5 * t560 + 0.5 * t562 + 0.5 * t594 + 0.5 * t631;
-    let t738 = 0.5 * t338 + 0.5 * t339 + 0.5 * t340 + 0.5 * t518 + 0.5 * t520
-        + 0.5 * t521 + 0.5 * t523 + 0.5 * t526 + 0.5 * t536 + 0.5 * t541 + 0.5 * t542
-        + 0.5 * t544 + 0.5 * t545 + 0.5 * t547 + 0.5 * t600 + 0.5 * t604 + 0.5 * t610
-        + 0.5 * t611 + 0.5 * t612 + 0.5 * t615 + 0.5 * t616;
-    let t739 = 0.5 * t366 + 0.5 * t367 + 0.5 * t368 + 0.5 * t556 + 0.5 * t557
-        + 0.5 * t559 + 0.5 * t560 + 0.5 * t562 + 0.5 * t607 + 0.5 * t632;
-    let t740 = 0.5 * t445 + 0.5 * t446 + 0.5 * t447 + 0.5 * t619 + 0.5 * t623
-        + 0.5 * t624 + 0.5 * t626 + 0.5 * t627 + 0.5 * t629 + 0.5 * t633;
-    let t741 = 0.5 * t480 + 0.5 * t483 + 0.5 * t486 + 0.5 * t501 - 0.5 * t563
-        - 0.5 * t566 - 0.5 * t567 - 0.5 * t568;
-    let t742 = 0.5 * t502 + 0.5 * t505 + 0.5 * t514 - 0.5 * t595 - 0.5 * t596
-        - 0.5 * t597;
-    let t743 = 0.5 * t517 - 0.5 * t338 - 0.5 * t339 - 0.5 * t340 + 0.5 * t518
-        + 0.5 * t520 + 0.5 * t521 + 0.5 * t523 + 0.5 * t526 + 0.5 * t535 + 0.5 * t536
-        + 0.5 * t541 + 0.5 * t542 + 0.5 * t544 + 0.5 * t545 + 0.5 * t547 - 0.5 * t608
-        - 0.5 * t609 - 0.5 * t610 - 0.5 * t611 - 0.5 * t612;
-    let t744 = 0.5 * t552 - 0.5 * t366 - 0.5 * t367 - 0.5 * t368 + 0.5 * t556
-        + 0.5 * t557 + 0.5 * t559 + 0.5 * t560 + 0.5 * t562 - 0.5 * t630;
-    let t745 = 0.5 * t634 + 0.5 * t635 + 0.5 * t636 + 0.5 * t637;
-    let t746 = 0.5 * t638 + 0.5 * t639 + 0.5 * t640;
-    let t747 = 0.5 * t642 + 0.5 * t643 + 0.5 * t644 - 0.5 * t645 + 0.5 * t646
-        + 0.5 * t647 + 0.5 * t648 + 0.5 * t649 - 0.5 * t650 + 0.5 * t651 + 0.5 * t652
-        - 0.5 * t653;
-    let t748 = 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t657 - 0.5 * t658
-        - 0.5 * t659;
-    let t749 = 0.5 * t660 + 0.5 * t661 + 0.5 * t662 + 0.5 * t668 + 0.5 * t669
-        + 0.5 * t670;
-    let t750 = 0.5 * t643 + 0.5 * t644 - 0.5 * t645 + 0.5 * t646 + 0.5 * t648
-        + 0.5 * t649 - 0.5 * t650 + 0.5 * t651 + 0.5 * t652 - 0.5 * t653 + 0.5 * t664
-        + 0.5 * t665 + 0.5 * t675 + 0.5 * t676;
-    let t751 = 0.5 * t655 - 0.5 * t656 + 0.5 * t657 - 0.5 * t658 - 0.5 * t659
-        + 0.5 * t667 + 0.5 * t688;
-    let t752 = 0.5 * t643 + 0.5 * t644 - 0.5 * t645 + 0.5 * t646 + 0.5 * t648
-        + 0.5 * t649 - 0.5 * t650 + 0.5 * t651 + 0.5 * t652 - 0.5 * t653 + 0.5 * t672
-        + 0.5 * t673 + 0.5 * t677 + 0.5 * t678;
-    let t753 = 0.5 * t655 - 0.5 * t656 + 0.5 * t657 - 0.5 * t658 - 0.5 * t659
-        + 0.5 * t674 + 0.5 * t689;
-    let t754 = 0.5 * t537 - 0.5 * t538 + 0.5 * t539 + 0.5 * t682 + 0.5 * t683
-        - 0.5 * t684 + 0.5 * t685 - 0.5 * t686 - 0.5 * t687 + 0.5 * t690;
-    let t755 = 0.5 * t563 - 0.5 * t480 - 0.5 * t483 - 0.5 * t486 - 0.5 * t501
-        + 0.5 * t566 + 0.5 * t567 + 0.5 * t568;
-    let t756 = 0.5 * t569 + 0.5 * t572 + 0.5 * t575 - 0.5 * t595 - 0.5 * t598
-        - 0.5 * t599;
-    let t757 = 0.5 * t518 - 0.5 * t338 - 0.5 * t339 - 0.5 * t340 + 0.5 * t520
-        + 0.5 * t521 + 0.5 * t523 + 0.5 * t526 + 0.5 * t536 + 0.5 * t541 + 0.5 * t542
-        + 0.5 * t544 + 0.5 * t545 + 0.5 * t547 + 0.5 * t577 + 0.5 * t589 - 0.5 * t610
-        - 0.5 * t611 - 0.5 * t612 - 0.5 * t613 - 0.5 * t614;
-    let t758 = 0.5 * t556 - 0.5 * t366 - 0.5 * t367 - 0.5 * t368 + 0.5 * t557
-        + 0.5 * t559 + 0.5 * t560 + 0.5 * t562 + 0.5 * t594 - 0.5 * t631;
-    let t759 = 0.5 * t660 + 0.5 * t661 + 0.5 * t662 - 0.5 * t668 - 0.5 * t669
-        - 0.5 * t670;
-    let t760 = 0.5 * t643 + 0.5 * t644 - 0.5 * t645 + 0.5 * t646 + 0.5 * t648
-        + 0.5 * t649 - 0.5 * t650 + 0.5 * t651 + 0.5 * t652 - 0.5 * t653 + 0.5 * t664
-        + 0.5 * t665 - 0.5 * t675 - 0.5 * t676;
-    let t761 = 0.5 * t655 - 0.5 * t656 + 0.5 * t657 - 0.5 * t658 - 0.5 * t659
-        + 0.5 * t667 - 0.5 * t688;
-    let t762 = 0.5 * t691 + 0.5 * t692 + 0.5 * t693;
-    let t763 = 0.5 * t643 + 0.5 * t644 - 0.5 * t645 + 0.5 * t646 + 0.5 * t648
-        + 0.5 * t649 - 0.5 * t650 + 0.5 * t651 + 0.5 * t652 - 0.5 * t653 + 0.5 * t694
-        + 0.5 * t695;
-    let t764 = 0.5 * t655 - 0.5 * t656 + 0.5 * t657 - 0.5 * t658 - 0.5 * t659
+        * (t255 * t587 + t236 * t608 + t256 * t591 + t245 * t609 + t257 * t595
+            + t254 * t610);
+    let t702 = t255 * t597;
+    let t703 = p.m6
+        * (t698 + t702 + t256 * t599 + t245 * t612 + t257 * t600 + t254 * t613);
+    let t704 = p.m5 * p.c5x * t578;
+    let t705 = p.m6 * (t258 * t577 + t261 * t580 + t262 * t581);
+    let t706 = t258 * t597;
+    let t707 = p.m6
+        * (t706 + t236 * t277 + t261 * t599 + t245 * t262 + t262 * t600 + t254 * t624);
+    let t708 = p.m6 * (p.c6y * t581 - p.c6z * t580);
+    let t709 = p.m6 * (p.c6y * t595 - p.c6z * t591);
+    let t710 = p.m5 * p.c5x * t7 * t202;
+    let t711 = p.m6 * (2.0 * t255 * t608 + 2.0 * t256 * t609 + 2.0 * t257 * t610);
+    let t712 = p.m6 * (2.0 * t702 + 2.0 * t256 * t612 + 2.0 * t257 * t613);
+    let t713 = p.m6
+        * (t706 + t255 * t277 + t261 * t612 + t256 * t262 + t262 * t613 + t257 * t624);
+    let t714 = p.o6x * p.m6 * p.c6y * t7 * t8;
+    let t715 = p.o6x * p.m6 * p.c6z * t7 * t9;
+    let t716 = p.m6 * p.c6x * p.c6y * t7 * t8;
+    let t717 = p.m6 * p.c6x * p.c6z * t7 * t9;
+    let t718 = p.m6 * p.c6y * p.c6y * t6;
+    let t719 = p.m6 * p.c6z * p.c6z * t6;
+    let t720 = t8 * (t9 * t280 + 2.0 * t8 * t281);
+    let t721 = t9 * (t8 * t280 - 2.0 * t9 * t281);
+    let t722 = t285 - 0.5 * t286 - 0.5 * t287 - 0.5 * t288 + 0.5 * t289 + 0.5 * t297
+        + 0.5 * t299 + 0.5 * t300 + 0.5 * t301 + 0.5 * t302 + 0.5 * t313 + 0.5 * t314
+        + 0.5 * t315 + 0.5 * t316 + 0.5 * t317 + 0.5 * t340 + 0.5 * t341 + 0.5 * t342
+        + 0.5 * t343 + 0.5 * t344 + 0.5 * t345 + 0.5 * t349 + 0.5 * t372 + 0.5 * t373
+        + 0.5 * t377 + 0.5 * t378 + 0.5 * t379 + 0.5 * t380 + 0.5 * t381;
+    let t723 = 0.5 * t299 + 0.5 * t300 + 0.5 * t301 + 0.5 * t302 + 0.5 * t314
+        + 0.5 * t315 + 0.5 * t316 + 0.5 * t317 + 0.5 * t341 + 0.5 * t342 + 0.5 * t343
+        + 0.5 * t344 + 0.5 * t345 + 0.5 * t349 + 0.5 * t373 + 0.5 * t377 + 0.5 * t378
+        + 0.5 * t379 + 0.5 * t380 + 0.5 * t381 + 0.5 * t382 + 0.5 * t385 + 0.5 * t394
+        + 0.5 * t403;
+    let t724 = 0.5 * t314 + 0.5 * t315 + 0.5 * t316 + 0.5 * t317 + 0.5 * t341
+        + 0.5 * t342 + 0.5 * t343 + 0.5 * t344 + 0.5 * t345 + 0.5 * t349 + 0.5 * t373
+        + 0.5 * t377 + 0.5 * t378 + 0.5 * t379 + 0.5 * t380 + 0.5 * t381 + 0.5 * t404
+        + 0.5 * t413 + 0.5 * t422;
+    let t725 = 0.5 * t428 + 0.5 * t429 + 0.5 * t430 + 0.5 * t431 + 0.5 * t432
+        + 0.5 * t435 + 0.5 * t451 + 0.5 * t452 + 0.5 * t456 + 0.5 * t457 + 0.5 * t458
+        + 0.5 * t459 + 0.5 * t460;
+    let t726 = 0.5 * t466 + 0.5 * t469 + 0.5 * t470 + 0.5 * t471 + 0.5 * t472
+        + 0.5 * t473;
+    let t727 = t474 + t475 + t478 + t479 + t482 + t483 + t484 + t485 + t486 + t487
+        + 0.5 * t488 + 0.5 * t491 + 0.5 * t494 + 0.5 * t509 + 0.5 * t570 + 0.5 * t573
+        + 0.5 * t574 + 0.5 * t575;
+    let t728 = t478 + t479 + t482 + t483 + t484 + t485 + t486 + t487 + 0.5 * t510
+        + 0.5 * t513 + 0.5 * t522 + 0.5 * t602 + 0.5 * t603 + 0.5 * t604;
+    let t729 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 + 0.5 * t525 + 0.5 * t526
+        + 0.5 * t528 + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t543 + 0.5 * t544
+        + 0.5 * t548 + 0.5 * t549 + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 + 0.5 * t615
+        + 0.5 * t616 + 0.5 * t617 + 0.5 * t618 + 0.5 * t619;
+    let t730 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 + 0.5 * t559 + 0.5 * t563
+        + 0.5 * t564 + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t633;
+    let t731 = t478 + t479 + t482 + t483 + t484 + t485 + t486 + t487 + 0.5 * t576
+        + 0.5 * t579 + 0.5 * t582 + 0.5 * t602 + 0.5 * t605 + 0.5 * t606;
+    let t732 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 + 0.5 * t526 + 0.5 * t528
+        + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t544 + 0.5 * t548 + 0.5 * t549
+        + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 + 0.5 * t584 + 0.5 * t596 + 0.5 * t617
+        + 0.5 * t618 + 0.5 * t619 + 0.5 * t620 + 0.5 * t621;
+    let t733 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 + 0.5 * t563 + 0.5 * t564
+        + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t601 + 0.5 * t634;
+    let t734 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 + 0.5 * t526 + 0.5 * t528
+        + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t544 + 0.5 * t548 + 0.5 * t549
+        + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 + 0.5 * t607 + 0.5 * t611 + 0.5 * t617
+        + 0.5 * t618 + 0.5 * t619 + 0.5 * t622 + 0.5 * t623;
+    let t735 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 + 0.5 * t563 + 0.5 * t564
+        + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t614 + 0.5 * t635;
+    let t736 = 0.5 * t453 + 0.5 * t454 + 0.5 * t455 + 0.5 * t625 + 0.5 * t626
+        + 0.5 * t627 + 0.5 * t629 + 0.5 * t630 + 0.5 * t632 + 0.5 * t636;
+    let t737 = 0.5 * t488 + 0.5 * t491 + 0.5 * t494 + 0.5 * t509 - 0.5 * t570
+        - 0.5 * t573 - 0.5 * t574 - 0.5 * t575;
+    let t738 = 0.5 * t510 + 0.5 * t513 + 0.5 * t522 - 0.5 * t602 - 0.5 * t603
+        - 0.5 * t604;
+    let t739 = 0.5 * t525 - 0.5 * t346 - 0.5 * t347 - 0.5 * t348 + 0.5 * t526
+        + 0.5 * t528 + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t543 + 0.5 * t544
+        + 0.5 * t548 + 0.5 * t549 + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 - 0.5 * t615
+        - 0.5 * t616 - 0.5 * t617 - 0.5 * t618 - 0.5 * t619;
+    let t740 = 0.5 * t559 - 0.5 * t374 - 0.5 * t375 - 0.5 * t376 + 0.5 * t563
+        + 0.5 * t564 + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 - 0.5 * t633;
+    let t741 = 0.5 * t637 + 0.5 * t638 + 0.5 * t639 + 0.5 * t640;
+    let t742 = 0.5 * t641 + 0.5 * t642 + 0.5 * t643;
+    let t743 = 0.5 * t645 + 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649
+        + 0.5 * t650 + 0.5 * t651 + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655
+        - 0.5 * t656;
+    let t744 = 0.5 * t657 + 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661
+        - 0.5 * t662;
+    let t745 = 0.5 * t663 + 0.5 * t664 + 0.5 * t665 + 0.5 * t671 + 0.5 * t672
+        + 0.5 * t673;
+    let t746 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
+        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t667
+        + 0.5 * t668 + 0.5 * t678 + 0.5 * t679;
+    let t747 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
+        + 0.5 * t670 + 0.5 * t690;
+    let t748 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
+        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t675
+        + 0.5 * t676 + 0.5 * t680 + 0.5 * t681;
+    let t749 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
+        + 0.5 * t677 + 0.5 * t691;
+    let t750 = 0.5 * t283 + 0.5 * t284 - 0.5 * t545 + 0.5 * t546 + 0.5 * t685
+        - 0.5 * t686 + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 + 0.5 * t692;
+    let t751 = 0.5 * t570 - 0.5 * t488 - 0.5 * t491 - 0.5 * t494 - 0.5 * t509
+        + 0.5 * t573 + 0.5 * t574 + 0.5 * t575;
+    let t752 = 0.5 * t576 + 0.5 * t579 + 0.5 * t582 - 0.5 * t602 - 0.5 * t605
+        - 0.5 * t606;
+    let t753 = 0.5 * t526 - 0.5 * t346 - 0.5 * t347 - 0.5 * t348 + 0.5 * t528
+        + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t544 + 0.5 * t548 + 0.5 * t549
+        + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 + 0.5 * t584 + 0.5 * t596 - 0.5 * t617
+        - 0.5 * t618 - 0.5 * t619 - 0.5 * t620 - 0.5 * t621;
+    let t754 = 0.5 * t563 - 0.5 * t374 - 0.5 * t375 - 0.5 * t376 + 0.5 * t564
+        + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t601 - 0.5 * t634;
+    let t755 = 0.5 * t663 + 0.5 * t664 + 0.5 * t665 - 0.5 * t671 - 0.5 * t672
+        - 0.5 * t673;
+    let t756 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
+        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t667
+        + 0.5 * t668 - 0.5 * t678 - 0.5 * t679;
+    let t757 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
+        + 0.5 * t670 - 0.5 * t690;
+    let t758 = 0.5 * t693 + 0.5 * t694 + 0.5 * t695;
+    let t759 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
+        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t696
         + 0.5 * t697;
-    let t765 = 0.5 * t643 + 0.5 * t644 - 0.5 * t645 + 0.5 * t646 + 0.5 * t648
-        + 0.5 * t649 - 0.5 * t650 + 0.5 * t651 + 0.5 * t652 - 0.5 * t653 + 0.5 * t698
-        + 0.5 * t699 + 0.5 * t702 + 0.5 * t703;
-    let t766 = 0.5 * t655 - 0.5 * t656 + 0.5 * t657 - 0.5 * t658 - 0.5 * t659
-        + 0.5 * t701 + 0.5 * t706;
-    let t767 = 0.5 * t537 - 0.5 * t538 + 0.5 * t539 + 0.5 * t683 - 0.5 * t684
-        + 0.5 * t685 - 0.5 * t686 - 0.5 * t687 + 0.5 * t705 + 0.5 * t707;
-    let t768 = 0.5 * t595 - 0.5 * t502 - 0.5 * t505 - 0.5 * t514 + 0.5 * t596
-        + 0.5 * t597;
-    let t769 = 0.5 * t595 - 0.5 * t569 - 0.5 * t572 - 0.5 * t575 + 0.5 * t598
-        + 0.5 * t599;
-    let t770 = 0.5 * t518 - 0.5 * t338 - 0.5 * t339 - 0.5 * t340 + 0.5 * t520
-        + 0.5 * t521 + 0.5 * t523 + 0.5 * t526 + 0.5 * t536 + 0.5 * t541 + 0.5 * t542
-        + 0.5 * t544 + 0.5 * t545 + 0.5 * t547 + 0.5 * t600 + 0.5 * t604 - 0.5 * t610
-        - 0.5 * t611 - 0.5 * t612 - 0.5 * t615 - 0.5 * t616;
-    let t771 = 0.5 * t556 - 0.5 * t366 - 0.5 * t367 - 0.5 * t368 + 0.5 * t557
-        + 0.5 * t559 + 0.5 * t560 + 0.5 * t562 + 0.5 * t607 - 0.5 * t632;
-    let t772 = 0.5 * t668 - 0.5 * t660 - 0.5 * t661 - 0.5 * t662 + 0.5 * t669
-        + 0.5 * t670;
-    let t773 = 0.5 * t643 + 0.5 * t644 - 0.5 * t645 + 0.5 * t646 + 0.5 * t648
-        + 0.5 * t649 - 0.5 * t650 + 0.5 * t651 + 0.5 * t652 - 0.5 * t653 + 0.5 * t672
-        + 0.5 * t673 - 0.5 * t677 - 0.5 * t678;
-    let t774 = 0.5 * t655 - 0.5 * t656 + 0.5 * t657 - 0.5 * t658 - 0.5 * t659
-        + 0.5 * t674 - 0.5 * t689;
-    let t775 = 0.5 * t643 + 0.5 * t644 - 0.5 * t645 + 0.5 * t646 + 0.5 * t648
-        + 0.5 * t649 - 0.5 * t650 + 0.5 * t651 + 0.5 * t652 - 0.5 * t653 + 0.5 * t698
-        + 0.5 * t699 - 0.5 * t702 - 0.5 * t703;
-    let t776 = 0.5 * t655 - 0.5 * t656 + 0.5 * t657 - 0.5 * t658 - 0.5 * t659
-        + 0.5 * t701 - 0.5 * t706;
-    let t777 = 0.5 * t643 + 0.5 * t644 - 0.5 * t645 + 0.5 * t646 + 0.5 * t648
-        + 0.5 * t649 - 0.5 * t650 + 0.5 * t651 + 0.5 * t652 - 0.5 * t653 + t708
-        + 0.5 * t709;
-    let t778 = 0.5 * t655 - 0.5 * t656 + 0.5 * t657 - 0.5 * t658 - 0.5 * t659
-        + 0.5 * t710;
-    let t779 = 0.5 * t537 - 0.5 * t538 + 0.5 * t539 + 0.5 * t683 - 0.5 * t684
-        + 0.5 * t685 - 0.5 * t686 - 0.5 * t687 + 0.5 * t711 + 0.5 * t712 - 0.5 * t713
-        + 0.5 * t714 - 0.5 * t715 + 0.5 * t716 + 0.5 * t717;
-    let t780 = 0.5 * t338 + 0.5 * t339 + 0.5 * t340 - 0.5 * t517 - 0.5 * t518
-        - 0.5 * t520 - 0.5 * t521 - 0.5 * t523 - 0.5 * t526 - 0.5 * t535 - 0.5 * t536
-        - 0.5 * t541 - 0.5 * t542 - 0.5 * t544 - 0.5 * t545 - 0.5 * t547 + 0.5 * t608
-        + 0.5 * t609 + 0.5 * t610 + 0.5 * t611 + 0.5 * t612;
-    let t781 = 0.5 * t338 + 0.5 * t339 + 0.5 * t340 - 0.5 * t518 - 0.5 * t520
-        - 0.5 * t521 - 0.5 * t523 - 0.5 * t526 - 0.5 * t536 - 0.5 * t541 - 0.5 * t542
-        - 0.5 * t544 - 0.5 * t545 - 0.5 * t547 - 0.5 * t577 - 0.5 * t589 + 0.5 * t610
-        + 0.5 * t611 + 0.5 * t612 + 0.5 * t613 + 0.5 * t614;
-    let t782 = 0.5 * t338 + 0.5 * t339 + 0.5 * t340 - 0.5 * t518 - 0.5 * t520
-        - 0.5 * t521 - 0.5 * t523 - 0.5 * t526 - 0.5 * t536 - 0.5 * t541 - 0.5 * t542
-        - 0.5 * t544 - 0.5 * t545 - 0.5 * t547 - 0.5 * t600 - 0.5 * t604 + 0.5 * t610
-        + 0.5 * t611 + 0.5 * t612 + 0.5 * t615 + 0.5 * t616;
-    let t783 = 0.5 * t619 - 0.5 * t445 - 0.5 * t446 - 0.5 * t447 + 0.5 * t623
-        + 0.5 * t624 + 0.5 * t626 + 0.5 * t627 + 0.5 * t629 - 0.5 * t633;
-    let t784 = 0.5 * t645 - 0.5 * t643 - 0.5 * t644 - 0.5 * t646 - 0.5 * t648
-        - 0.5 * t649 + 0.5 * t650 - 0.5 * t651 - 0.5 * t652 + 0.5 * t653 - 0.5 * t664
-        - 0.5 * t665 + 0.5 * t675 + 0.5 * t676;
-    let t785 = 0.5 * t645 - 0.5 * t643 - 0.5 * t644 - 0.5 * t646 - 0.5 * t648
-        - 0.5 * t649 + 0.5 * t650 - 0.5 * t651 - 0.5 * t652 + 0.5 * t653 - 0.5 * t672
-        - 0.5 * t673 + 0.5 * t677 + 0.5 * t678;
-    let t786 = 0.5 * t538 - 0.5 * t537 - 0.5 * t539 + 0.5 * t682 + 0.5 * t683
-        - 0.5 * t684 + 0.5 * t685 - 0.5 * t686 - 0.5 * t687 - 0.5 * t690;
-    let t787 = 0.5 * t645 - 0.5 * t643 - 0.5 * t644 - 0.5 * t646 - 0.5 * t648
-        - 0.5 * t649 + 0.5 * t650 - 0.5 * t651 - 0.5 * t652 + 0.5 * t653 - 0.5 * t698
-        - 0.5 * t699 + 0.5 * t702 + 0.5 * t703;
-    let t788 = 0.5 * t538 - 0.5 * t537 - 0.5 * t539 + 0.5 * t683 - 0.5 * t684
-        + 0.5 * t685 - 0.5 * t686 - 0.5 * t687 + 0.5 * t705 - 0.5 * t707;
-    let t789 = 0.5 * t538 - 0.5 * t537 - 0.5 * t539 + 0.5 * t683 - 0.5 * t684
-        + 0.5 * t685 - 0.5 * t686 - 0.5 * t687 + 0.5 * t711 - 0.5 * t712 + 0.5 * t713
-        - 0.5 * t714 + 0.5 * t715 - 0.5 * t716 - 0.5 * t717;
-    let t790 = t718 - t719 - t720 + t721 + t722 - t723 + t724 - t725;
-    let t791 = 0.5 * t366 + 0.5 * t367 + 0.5 * t368 - 0.5 * t552 - 0.5 * t556
-        - 0.5 * t557 - 0.5 * t559 - 0.5 * t560 - 0.5 * t562 + 0.5 * t630;
-    let t792 = 0.5 * t366 + 0.5 * t367 + 0.5 * t368 - 0.5 * t556 - 0.5 * t557
-        - 0.5 * t559 - 0.5 * t560 - 0.5 * t562 - 0.5 * t594 + 0.5 * t631;
-    let t793 = 0.5 * t366 + 0.5 * t367 + 0.5 * t368 - 0.5 * t556 - 0.5 * t557
-        - 0.5 * t559 - 0.5 * t560 - 0.5 * t562 - 0.5 * t607 + 0.5 * t632;
-    let t794 = 0.5 * t445 + 0.5 * t446 + 0.5 * t447 - 0.5 * t619 - 0.5 * t623
-        - 0.5 * t624 - 0.5 * t626 - 0.5 * t627 - 0.5 * t629 + 0.5 * t633;
-    let t795 = 0.5 * t656 - 0.5 * t655 - 0.5 * t657 + 0.5 * t658 + 0.5 * t659
-        - 0.5 * t667 + 0.5 * t688;
-    let t796 = 0.5 * t656 - 0.5 * t655 - 0.5 * t657 + 0.5 * t658 + 0.5 * t659
-        - 0.5 * t674 + 0.5 * t689;
-    let t797 = 0.5 * t537 - 0.5 * t538 + 0.5 * t539 - 0.5 * t682 - 0.5 * t683
-        + 0.5 * t684 - 0.5 * t685 + 0.5 * t686 + 0.5 * t687 + 0.5 * t690;
-    let t798 = 0.5 * t656 - 0.5 * t655 - 0.5 * t657 + 0.5 * t658 + 0.5 * t659
-        - 0.5 * t701 + 0.5 * t706;
-    let t799 = 0.5 * t537 - 0.5 * t538 + 0.5 * t539 - 0.5 * t683 + 0.5 * t684
-        - 0.5 * t685 + 0.5 * t686 + 0.5 * t687 - 0.5 * t705 + 0.5 * t707;
-    let t800 = 0.5 * t537 - 0.5 * t538 + 0.5 * t539 - 0.5 * t683 + 0.5 * t684
-        - 0.5 * t685 + 0.5 * t686 + 0.5 * t687 - 0.5 * t711 + 0.5 * t712 - 0.5 * t713
-        + 0.5 * t714 - 0.5 * t715 + 0.5 * t716 + 0.5 * t717;
+    let t760 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
+        + 0.5 * t699;
+    let t761 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
+        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t700
+        + 0.5 * t701 + 0.5 * t704 + 0.5 * t705;
+    let t762 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
+        + 0.5 * t703 + 0.5 * t708;
+    let t763 = 0.5 * t283 + 0.5 * t284 - 0.5 * t545 + 0.5 * t546 - 0.5 * t686
+        + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 + 0.5 * t707 + 0.5 * t709;
+    let t764 = 0.5 * t602 - 0.5 * t510 - 0.5 * t513 - 0.5 * t522 + 0.5 * t603
+        + 0.5 * t604;
+    let t765 = 0.5 * t602 - 0.5 * t576 - 0.5 * t579 - 0.5 * t582 + 0.5 * t605
+        + 0.5 * t606;
+    let t766 = 0.5 * t526 - 0.5 * t346 - 0.5 * t347 - 0.5 * t348 + 0.5 * t528
+        + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t544 + 0.5 * t548 + 0.5 * t549
+        + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 + 0.5 * t607 + 0.5 * t611 - 0.5 * t617
+        - 0.5 * t618 - 0.5 * t619 - 0.5 * t622 - 0.5 * t623;
+    let t767 = 0.5 * t563 - 0.5 * t374 - 0.5 * t375 - 0.5 * t376 + 0.5 * t564
+        + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t614 - 0.5 * t635;
+    let t768 = 0.5 * t671 - 0.5 * t663 - 0.5 * t664 - 0.5 * t665 + 0.5 * t672
+        + 0.5 * t673;
+    let t769 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
+        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t675
+        + 0.5 * t676 - 0.5 * t680 - 0.5 * t681;
+    let t770 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
+        + 0.5 * t677 - 0.5 * t691;
+    let t771 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
+        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t700
+        + 0.5 * t701 - 0.5 * t704 - 0.5 * t705;
+    let t772 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
+        + 0.5 * t703 - 0.5 * t708;
+    let t773 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
+        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + t710
+        + 0.5 * t711;
+    let t774 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
+        + 0.5 * t712;
+    let t775 = 0.5 * t283 + 0.5 * t284 - 0.5 * t545 + 0.5 * t546 - 0.5 * t686
+        + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 + 0.5 * t713 + 0.5 * t714 - 0.5 * t715
+        + 0.5 * t716 - 0.5 * t717 + 0.5 * t718 + 0.5 * t719;
+    let t776 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 - 0.5 * t525 - 0.5 * t526
+        - 0.5 * t528 - 0.5 * t529 - 0.5 * t531 - 0.5 * t534 - 0.5 * t543 - 0.5 * t544
+        - 0.5 * t548 - 0.5 * t549 - 0.5 * t551 - 0.5 * t552 - 0.5 * t554 + 0.5 * t615
+        + 0.5 * t616 + 0.5 * t617 + 0.5 * t618 + 0.5 * t619;
+    let t777 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 - 0.5 * t526 - 0.5 * t528
+        - 0.5 * t529 - 0.5 * t531 - 0.5 * t534 - 0.5 * t544 - 0.5 * t548 - 0.5 * t549
+        - 0.5 * t551 - 0.5 * t552 - 0.5 * t554 - 0.5 * t584 - 0.5 * t596 + 0.5 * t617
+        + 0.5 * t618 + 0.5 * t619 + 0.5 * t620 + 0.5 * t621;
+    let t778 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 - 0.5 * t526 - 0.5 * t528
+        - 0.5 * t529 - 0.5 * t531 - 0.5 * t534 - 0.5 * t544 - 0.5 * t548 - 0.5 * t549
+        - 0.5 * t551 - 0.5 * t552 - 0.5 * t554 - 0.5 * t607 - 0.5 * t611 + 0.5 * t617
+        + 0.5 * t618 + 0.5 * t619 + 0.5 * t622 + 0.5 * t623;
+    let t779 = 0.5 * t625 - 0.5 * t453 - 0.5 * t454 - 0.5 * t455 + 0.5 * t626
+        + 0.5 * t627 + 0.5 * t629 + 0.5 * t630 + 0.5 * t632 - 0.5 * t636;
+    let t780 = 0.5 * t648 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649 - 0.5 * t651
+        - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656 - 0.5 * t667
+        - 0.5 * t668 + 0.5 * t678 + 0.5 * t679;
+    let t781 = 0.5 * t648 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649 - 0.5 * t651
+        - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656 - 0.5 * t675
+        - 0.5 * t676 + 0.5 * t680 + 0.5 * t681;
+    let t782 = 0.5 * t283 - 0.5 * t284 + 0.5 * t545 - 0.5 * t546 + 0.5 * t685
+        - 0.5 * t686 + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 - 0.5 * t692;
+    let t783 = 0.5 * t648 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649 - 0.5 * t651
+        - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656 - 0.5 * t700
+        - 0.5 * t701 + 0.5 * t704 + 0.5 * t705;
+    let t784 = 0.5 * t283 - 0.5 * t284 + 0.5 * t545 - 0.5 * t546 - 0.5 * t686
+        + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 + 0.5 * t707 - 0.5 * t709;
+    let t785 = 0.5 * t283 - 0.5 * t284 + 0.5 * t545 - 0.5 * t546 - 0.5 * t686
+        + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 + 0.5 * t713 - 0.5 * t714 + 0.5 * t715
+        - 0.5 * t716 + 0.5 * t717 - 0.5 * t718 - 0.5 * t719;
+    let t786 = 0.5 * t720 + 0.5 * t721;
+    let t787 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 - 0.5 * t559 - 0.5 * t563
+        - 0.5 * t564 - 0.5 * t566 - 0.5 * t567 - 0.5 * t569 + 0.5 * t633;
+    let t788 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 - 0.5 * t563 - 0.5 * t564
+        - 0.5 * t566 - 0.5 * t567 - 0.5 * t569 - 0.5 * t601 + 0.5 * t634;
+    let t789 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 - 0.5 * t563 - 0.5 * t564
+        - 0.5 * t566 - 0.5 * t567 - 0.5 * t569 - 0.5 * t614 + 0.5 * t635;
+    let t790 = 0.5 * t453 + 0.5 * t454 + 0.5 * t455 - 0.5 * t625 - 0.5 * t626
+        - 0.5 * t627 - 0.5 * t629 - 0.5 * t630 - 0.5 * t632 + 0.5 * t636;
+    let t791 = 0.5 * t659 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661 + 0.5 * t662
+        - 0.5 * t670 + 0.5 * t690;
+    let t792 = 0.5 * t659 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661 + 0.5 * t662
+        - 0.5 * t677 + 0.5 * t691;
+    let t793 = 0.5 * t284 - 0.5 * t283 - 0.5 * t545 + 0.5 * t546 - 0.5 * t685
+        + 0.5 * t686 - 0.5 * t687 + 0.5 * t688 + 0.5 * t689 + 0.5 * t692;
+    let t794 = 0.5 * t659 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661 + 0.5 * t662
+        - 0.5 * t703 + 0.5 * t708;
+    let t795 = 0.5 * t284 - 0.5 * t283 - 0.5 * t545 + 0.5 * t546 + 0.5 * t686
+        - 0.5 * t687 + 0.5 * t688 + 0.5 * t689 - 0.5 * t707 + 0.5 * t709;
+    let t796 = 0.5 * t284 - 0.5 * t283 - 0.5 * t545 + 0.5 * t546 + 0.5 * t686
+        - 0.5 * t687 + 0.5 * t688 + 0.5 * t689 - 0.5 * t713 + 0.5 * t714 - 0.5 * t715
+        + 0.5 * t716 - 0.5 * t717 + 0.5 * t718 + 0.5 * t719;
     [
         [
-            dq2 * t726 + dq3 * t727 + dq4 * t728 + dq5 * t729 + dq6 * t730,
-            dq1 * t726
+            dq2 * t722 + dq3 * t723 + dq4 * t724 + dq5 * t725 + dq6 * t726,
+            dq1 * t722
                 + dq2
                     * (p.m2 * (p.c2y * p.c2z * t1 + p.c2x * p.c2y * t0) - p.i2xy * t0
-                        - p.i2yz * t1 + t466 + t467 + p.m3 * (t468 + t469) + t470 + t471
-                        + p.m4 * (t472 + t473)
-                        + p.m5 * (t192 * t321 + t196 * t328 + t198 * t331) + t474 + t475
-                        + t476 + p.m6 * (t229 * t354 + t231 * t360 + t233 * t363) + t477
-                        + t478 + t479) + dq3 * t731 + dq4 * t732 + dq5 * t733
-                + dq6 * t734,
-            dq1 * t727 + dq2 * t731
+                        - p.i2yz * t1 + t474 + t475 + p.m3 * (t476 + t477) + t478 + t479
+                        + p.m4 * (t480 + t481)
+                        + p.m5 * (t192 * t329 + t196 * t336 + t198 * t339) + t482 + t483
+                        + t484 + p.m6 * (t229 * t362 + t231 * t368 + t233 * t371) + t485
+                        + t486 + t487) + dq3 * t727 + dq4 * t728 + dq5 * t729
+                + dq6 * t730,
+            dq1 * t723 + dq2 * t727
                 + dq3
-                    * (t466 + t467 + t470 + t471 + t474 + t475 + t476 + t477 + t478
-                        + t479 + t563 + t566
-                        + p.m5 * (t199 * t382 + t200 * t384 + t201 * t385)
-                        + p.m6 * (t236 * t391 + t245 * t393 + t254 * t394)) + dq4 * t735
-                + dq5 * t736 + dq6 * t737,
-            dq1 * t728 + dq2 * t732 + dq3 * t735
+                    * (t474 + t475 + t478 + t479 + t482 + t483 + t484 + t485 + t486
+                        + t487 + t570 + t573
+                        + p.m5 * (t199 * t390 + t200 * t392 + t201 * t393)
+                        + p.m6 * (t236 * t399 + t245 * t401 + t254 * t402)) + dq4 * t731
+                + dq5 * t732 + dq6 * t733,
+            dq1 * t724 + dq2 * t728 + dq3 * t731
                 + dq4
-                    * (t470 + t471 + t474 + t475 + t476 + t477 + t478 + t479 + t595
-                        + p.m5 * (p.c5z * t6 * t401 - p.c5z * t7 * t403 + t202 * t404)
-                        + p.m6 * (t255 * t410 + t256 * t412 + t257 * t413)) + dq5 * t738
-                + dq6 * t739,
-            dq1 * t729 + dq2 * t733 + dq3 * t736 + dq4 * t738
+                    * (t478 + t479 + t482 + t483 + t484 + t485 + t486 + t487 + t602
+                        + p.m5 * (p.c5z * t6 * t409 - p.c5z * t7 * t411 + t202 * t412)
+                        + p.m6 * (t255 * t418 + t256 * t420 + t257 * t421)) + dq5 * t734
+                + dq6 * t735,
+            dq1 * t725 + dq2 * t729 + dq3 * t732 + dq4 * t734
                 + dq5
-                    * (t425 + t426 + p.m5 * p.c5x * t418
-                        + p.m6 * (t258 * t438 + t261 * t441 + t262 * t442) + t67 * t272
-                        + t274 * t428 + t276 * t432) + dq6 * t740,
-            dq1 * t730 + dq2 * t734 + dq3 * t737 + dq4 * t739 + dq5 * t740
-                + dq6 * (t459 + t460 + p.m6 * (p.c6y * t457 - p.c6z * t456)),
+                    * (t433 + t434 + p.m5 * p.c5x * t426
+                        + p.m6 * (t258 * t446 + t261 * t449 + t262 * t450) + t67 * t272
+                        + t274 * t436 + t276 * t440) + dq6 * t736,
+            dq1 * t726 + dq2 * t730 + dq3 * t733 + dq4 * t735 + dq5 * t736
+                + dq6 * (t467 + t468 + p.m6 * (p.c6y * t465 - p.c6z * t464)),
         ],
         [
             dq1
-                * (0.5 * t278 - t277 + 0.5 * t279 + 0.5 * t280 - 0.5 * t281 - 0.5 * t289
-                    - 0.5 * t291 - 0.5 * t292 - 0.5 * t293 - 0.5 * t294 - 0.5 * t305
-                    - 0.5 * t306 - 0.5 * t307 - 0.5 * t308 - 0.5 * t309 - 0.5 * t332
-                    - 0.5 * t333 - 0.5 * t334 - 0.5 * t335 - 0.5 * t336 - 0.5 * t337
-                    - 0.5 * t341 - 0.5 * t364 - 0.5 * t365 - 0.5 * t369 - 0.5 * t370
-                    - 0.5 * t371 - 0.5 * t372 - 0.5 * t373) + dq3 * t741 + dq4 * t742
-                + dq5 * t743 + dq6 * t744,
-            dq3 * t745 + dq4 * t746 + dq5 * t747 + dq6 * t748,
-            dq1 * t741 + dq2 * t745
+                * (0.5 * t286 - t285 + 0.5 * t287 + 0.5 * t288 - 0.5 * t289 - 0.5 * t297
+                    - 0.5 * t299 - 0.5 * t300 - 0.5 * t301 - 0.5 * t302 - 0.5 * t313
+                    - 0.5 * t314 - 0.5 * t315 - 0.5 * t316 - 0.5 * t317 - 0.5 * t340
+                    - 0.5 * t341 - 0.5 * t342 - 0.5 * t343 - 0.5 * t344 - 0.5 * t345
+                    - 0.5 * t349 - 0.5 * t372 - 0.5 * t373 - 0.5 * t377 - 0.5 * t378
+                    - 0.5 * t379 - 0.5 * t380 - 0.5 * t381) + dq3 * t737 + dq4 * t738
+                + dq5 * t739 + dq6 * t740,
+            dq3 * t741 + dq4 * t742 + dq5 * t743 + dq6 * t744,
+            dq1 * t737 + dq2 * t741
                 + dq3
                     * (p.m3 * (p.o3x * p.c3z * t2 - p.o3x * p.c3x * t3)
-                        + p.m4 * (t168 * t481 + t169 * t482)
-                        + p.m5 * (t199 * t484 + t200 * t485 + t201 * t482)
-                        + p.m6 * (t236 * t495 + t245 * t499 + t254 * t500)) + dq4 * t749
-                + dq5 * t750 + dq6 * t751,
-            dq1 * t742 + dq2 * t746 + dq3 * t749
+                        + p.m4 * (t168 * t489 + t169 * t490)
+                        + p.m5 * (t199 * t492 + t200 * t493 + t201 * t490)
+                        + p.m6 * (t236 * t503 + t245 * t507 + t254 * t508)) + dq4 * t745
+                + dq5 * t746 + dq6 * t747,
+            dq1 * t738 + dq2 * t742 + dq3 * t745
                 + dq4
                     * (p.m4 * (p.c4z * t158 - p.c4x * t163)
-                        + p.m5 * (p.c5z * t6 * t503 - p.c5z * t7 * t504 + t163 * t202)
-                        + p.m6 * (t255 * t510 + t256 * t512 + t257 * t513)) + dq5 * t752
-                + dq6 * t753,
-            dq1 * t743 + dq2 * t747 + dq3 * t750 + dq4 * t752
+                        + p.m5 * (p.c5z * t6 * t511 - p.c5z * t7 * t512 + t163 * t202)
+                        + p.m6 * (t255 * t518 + t256 * t520 + t257 * t521)) + dq5 * t748
+                + dq6 * t749,
+            dq1 * t739 + dq2 * t743 + dq3 * t746 + dq4 * t748
                 + dq5
-                    * (t524 - t525 + p.m5 * p.c5x * t515
-                        + p.m6 * (t258 * t531 + t261 * t533 + t262 * t534) + t679 - t680
-                        + t681) + dq6 * t754,
-            dq1 * t744 + dq2 * t748 + dq3 * t751 + dq4 * t753 + dq5 * t754
-                + dq6 * (p.m6 * (p.c6y * t551 - p.c6z * t550) - t553 - t554),
+                    * (t532 - t533 + p.m5 * p.c5x * t523
+                        + p.m6 * (t258 * t539 + t261 * t541 + t262 * t542) + t682 - t683
+                        + t684) + dq6 * t750,
+            dq1 * t740 + dq2 * t744 + dq3 * t747 + dq4 * t749 + dq5 * t750
+                + dq6 * (p.m6 * (p.c6y * t558 - p.c6z * t557) - t560 - t561),
         ],
         [
             dq1
-                * (-0.5 * t291 - 0.5 * t292 - 0.5 * t293 - 0.5 * t294 - 0.5 * t306
-                    - 0.5 * t307 - 0.5 * t308 - 0.5 * t309 - 0.5 * t333 - 0.5 * t334
-                    - 0.5 * t335 - 0.5 * t336 - 0.5 * t337 - 0.5 * t341 - 0.5 * t365
-                    - 0.5 * t369 - 0.5 * t370 - 0.5 * t371 - 0.5 * t372 - 0.5 * t373
-                    - 0.5 * t374 - 0.5 * t377 - 0.5 * t386 - 0.5 * t395) + dq2 * t755
-                + dq4 * t756 + dq5 * t757 + dq6 * t758,
-            dq1 * t755 + dq2 * (-0.5 * t634 - 0.5 * t635 - 0.5 * t636 - 0.5 * t637)
-                + dq4 * t759 + dq5 * t760 + dq6 * t761,
-            dq4 * t762 + dq5 * t763 + dq6 * t764,
-            dq1 * t756 + dq2 * t759 + dq3 * t762
+                * (-0.5 * t299 - 0.5 * t300 - 0.5 * t301 - 0.5 * t302 - 0.5 * t314
+                    - 0.5 * t315 - 0.5 * t316 - 0.5 * t317 - 0.5 * t341 - 0.5 * t342
+                    - 0.5 * t343 - 0.5 * t344 - 0.5 * t345 - 0.5 * t349 - 0.5 * t373
+                    - 0.5 * t377 - 0.5 * t378 - 0.5 * t379 - 0.5 * t380 - 0.5 * t381
+                    - 0.5 * t382 - 0.5 * t385 - 0.5 * t394 - 0.5 * t403) + dq2 * t751
+                + dq4 * t752 + dq5 * t753 + dq6 * t754,
+            dq1 * t751 + dq2 * (-0.5 * t637 - 0.5 * t638 - 0.5 * t639 - 0.5 * t640)
+                + dq4 * t755 + dq5 * t756 + dq6 * t757,
+            dq4 * t758 + dq5 * t759 + dq6 * t760,
+            dq1 * t752 + dq2 * t755 + dq3 * t758
                 + dq4
                     * (p.m4 * (p.c4z * t166 - p.c4x * t167)
-                        + p.m5 * (p.c5z * t6 * t570 - p.c5z * t7 * t571 + t167 * t202)
-                        + p.m6 * (t255 * t570 + t256 * t573 + t257 * t574)) + dq5 * t765
-                + dq6 * t766,
-            dq1 * t757 + dq2 * t760 + dq3 * t763 + dq4 * t765
+                        + p.m5 * (p.c5z * t6 * t577 - p.c5z * t7 * t578 + t167 * t202)
+                        + p.m6 * (t255 * t577 + t256 * t580 + t257 * t581)) + dq5 * t761
+                + dq6 * t762,
+            dq1 * t753 + dq2 * t756 + dq3 * t759 + dq4 * t761
                 + dq5
-                    * (t524 - t525 + t679 - t680 + t681 + p.m5 * p.c5x * t576
-                        + p.m6 * (t258 * t580 + t261 * t584 + t262 * t588)) + dq6 * t767,
-            dq1 * t758 + dq2 * t761 + dq3 * t764 + dq4 * t766 + dq5 * t767
-                + dq6 * (p.m6 * (p.c6y * t593 - p.c6z * t592) - t553 - t554),
+                    * (t532 - t533 + t682 - t683 + t684 + p.m5 * p.c5x * t583
+                        + p.m6 * (t258 * t587 + t261 * t591 + t262 * t595)) + dq6 * t763,
+            dq1 * t754 + dq2 * t757 + dq3 * t760 + dq4 * t762 + dq5 * t763
+                + dq6 * (p.m6 * (p.c6y * t600 - p.c6z * t599) - t560 - t561),
         ],
         [
             dq1
-                * (-0.5 * t306 - 0.5 * t307 - 0.5 * t308 - 0.5 * t309 - 0.5 * t333
-                    - 0.5 * t334 - 0.5 * t335 - 0.5 * t336 - 0.5 * t337 - 0.5 * t341
-                    - 0.5 * t365 - 0.5 * t369 - 0.5 * t370 - 0.5 * t371 - 0.5 * t372
-                    - 0.5 * t373 - 0.5 * t396 - 0.5 * t405 - 0.5 * t414) + dq2 * t768
-                + dq3 * t769 + dq5 * t770 + dq6 * t771,
-            dq1 * t768 + dq2 * (-0.5 * t638 - 0.5 * t639 - 0.5 * t640) + dq3 * t772
-                + dq5 * t773 + dq6 * t774,
-            dq1 * t769 + dq2 * t772 + dq3 * (-0.5 * t691 - 0.5 * t692 - 0.5 * t693)
-                + dq5 * t775 + dq6 * t776,
-            dq5 * t777 + dq6 * t778,
-            dq1 * t770 + dq2 * t773 + dq3 * t775 + dq4 * t777
+                * (-0.5 * t314 - 0.5 * t315 - 0.5 * t316 - 0.5 * t317 - 0.5 * t341
+                    - 0.5 * t342 - 0.5 * t343 - 0.5 * t344 - 0.5 * t345 - 0.5 * t349
+                    - 0.5 * t373 - 0.5 * t377 - 0.5 * t378 - 0.5 * t379 - 0.5 * t380
+                    - 0.5 * t381 - 0.5 * t404 - 0.5 * t413 - 0.5 * t422) + dq2 * t764
+                + dq3 * t765 + dq5 * t766 + dq6 * t767,
+            dq1 * t764 + dq2 * (-0.5 * t641 - 0.5 * t642 - 0.5 * t643) + dq3 * t768
+                + dq5 * t769 + dq6 * t770,
+            dq1 * t765 + dq2 * t768 + dq3 * (-0.5 * t693 - 0.5 * t694 - 0.5 * t695)
+                + dq5 * t771 + dq6 * t772,
+            dq5 * t773 + dq6 * t774,
+            dq1 * t766 + dq2 * t769 + dq3 * t771 + dq4 * t773
                 + dq5
-                    * (t524 - t525 + t679 - t680 + t681 - p.m5 * p.c5x * p.c5z * t6
-                        + p.m6 * (t258 * t601 + t261 * t602 + t262 * t603)) + dq6 * t779,
-            dq1 * t771 + dq2 * t774 + dq3 * t776 + dq4 * t778 + dq5 * t779
+                    * (t532 - t533 + t682 - t683 + t684 - p.m5 * p.c5x * p.c5z * t6
+                        + p.m6 * (t258 * t608 + t261 * t609 + t262 * t610)) + dq6 * t775,
+            dq1 * t767 + dq2 * t770 + dq3 * t772 + dq4 * t774 + dq5 * t775
                 + dq6
-                    * (p.o5x * p.m6 * p.c6y * t9 - t553 - t554
+                    * (p.o5x * p.m6 * p.c6y * t9 - t560 - t561
                         + p.o5x * p.m6 * p.c6z * t8 + p.o6x * p.m6 * p.c6y * t6 * t9
                         + p.o6x * p.m6 * p.c6z * t6 * t8 + p.m6 * p.c6x * p.c6y * t6 * t9
                         + p.m6 * p.c6x * p.c6z * t6 * t8),
         ],
         [
             dq1
-                * (-0.5 * t420 - 0.5 * t421 - 0.5 * t422 - 0.5 * t423 - 0.5 * t424
-                    - 0.5 * t427 - 0.5 * t443 - 0.5 * t444 - 0.5 * t448 - 0.5 * t449
-                    - 0.5 * t450 - 0.5 * t451 - 0.5 * t452) + dq2 * t780 + dq3 * t781
-                + dq4 * t782 + dq6 * t783,
-            dq1 * t780
+                * (-0.5 * t428 - 0.5 * t429 - 0.5 * t430 - 0.5 * t431 - 0.5 * t432
+                    - 0.5 * t435 - 0.5 * t451 - 0.5 * t452 - 0.5 * t456 - 0.5 * t457
+                    - 0.5 * t458 - 0.5 * t459 - 0.5 * t460) + dq2 * t776 + dq3 * t777
+                + dq4 * t778 + dq6 * t779,
+            dq1 * t776
                 + dq2
-                    * (0.5 * t645 - 0.5 * t642 - 0.5 * t643 - 0.5 * t644 - 0.5 * t646
-                        - 0.5 * t647 - 0.5 * t648 - 0.5 * t649 + 0.5 * t650 - 0.5 * t651
-                        - 0.5 * t652 + 0.5 * t653) + dq3 * t784 + dq4 * t785
-                + dq6 * t786,
-            dq1 * t781 + dq2 * t784
+                    * (0.5 * t648 - 0.5 * t645 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649
+                        - 0.5 * t650 - 0.5 * t651 - 0.5 * t652 + 0.5 * t653 - 0.5 * t654
+                        - 0.5 * t655 + 0.5 * t656) + dq3 * t780 + dq4 * t781
+                + dq6 * t782,
+            dq1 * t777 + dq2 * t780
                 + dq3
-                    * (0.5 * t645 - 0.5 * t643 - 0.5 * t644 - 0.5 * t646 - 0.5 * t648
-                        - 0.5 * t649 + 0.5 * t650 - 0.5 * t651 - 0.5 * t652 + 0.5 * t653
-                        - 0.5 * t694 - 0.5 * t695) + dq4 * t787 + dq6 * t788,
-            dq1 * t782 + dq2 * t785 + dq3 * t787
+                    * (0.5 * t648 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649 - 0.5 * t651
+                        - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656
+                        - 0.5 * t696 - 0.5 * t697) + dq4 * t783 + dq6 * t784,
+            dq1 * t778 + dq2 * t781 + dq3 * t783
                 + dq4
-                    * (0.5 * t645 - 0.5 * t643 - 0.5 * t644 - 0.5 * t646 - 0.5 * t648
-                        - 0.5 * t649 + 0.5 * t650 - 0.5 * t651 - 0.5 * t652 + 0.5 * t653
-                        - t708 - 0.5 * t709) + dq6 * t789,
-            dq6 * t790,
-            dq1 * t783 + dq2 * t786 + dq3 * t788 + dq4 * t789 + dq5 * t790
+                    * (0.5 * t648 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649 - 0.5 * t651
+                        - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656
+                        - t710 - 0.5 * t711) + dq6 * t785,
+            dq6 * t786,
+            dq1 * t779 + dq2 * t782 + dq3 * t784 + dq4 * t785 + dq5 * t786
                 + dq6
-                    * (t620 - t621 - p.o6x * p.m6 * p.c6y * t8
+                    * (t278 - t279 - p.o6x * p.m6 * p.c6y * t8
                         + p.o6x * p.m6 * p.c6z * t9 - p.m6 * p.c6x * p.c6y * t8
                         + p.m6 * p.c6x * p.c6z * t9),
         ],
         [
             dq1
-                * (-0.5 * t458 - 0.5 * t461 - 0.5 * t462 - 0.5 * t463 - 0.5 * t464
-                    - 0.5 * t465) + dq2 * t791 + dq3 * t792 + dq4 * t793 + dq5 * t794,
-            dq1 * t791
+                * (-0.5 * t466 - 0.5 * t469 - 0.5 * t470 - 0.5 * t471 - 0.5 * t472
+                    - 0.5 * t473) + dq2 * t787 + dq3 * t788 + dq4 * t789 + dq5 * t790,
+            dq1 * t787
                 + dq2
-                    * (0.5 * t656 - 0.5 * t654 - 0.5 * t655 - 0.5 * t657 + 0.5 * t658
-                        + 0.5 * t659) + dq3 * t795 + dq4 * t796 + dq5 * t797,
-            dq1 * t792 + dq2 * t795
+                    * (0.5 * t659 - 0.5 * t657 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661
+                        + 0.5 * t662) + dq3 * t791 + dq4 * t792 + dq5 * t793,
+            dq1 * t788 + dq2 * t791
                 + dq3
-                    * (0.5 * t656 - 0.5 * t655 - 0.5 * t657 + 0.5 * t658 + 0.5 * t659
-                        - 0.5 * t697) + dq4 * t798 + dq5 * t799,
-            dq1 * t793 + dq2 * t796 + dq3 * t798
+                    * (0.5 * t659 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661 + 0.5 * t662
+                        - 0.5 * t699) + dq4 * t794 + dq5 * t795,
+            dq1 * t789 + dq2 * t792 + dq3 * t794
                 + dq4
-                    * (0.5 * t656 - 0.5 * t655 - 0.5 * t657 + 0.5 * t658 + 0.5 * t659
-                        - 0.5 * t710) + dq5 * t800,
-            dq1 * t794 + dq2 * t797 + dq3 * t799 + dq4 * t800
-                + dq5 * (t719 - t718 + t720 - t721 - t722 + t723 - t724 + t725),
+                    * (0.5 * t659 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661 + 0.5 * t662
+                        - 0.5 * t712) + dq5 * t796,
+            dq1 * t790 + dq2 * t793 + dq3 * t795 + dq4 * t796
+                + dq5 * (-0.5 * t720 - 0.5 * t721),
             0.0,
         ],
     ]
@@ -1748,82 +1745,55 @@ pub fn gravity(p: &Params, q: &[f64; DOF]) -> [f64; DOF] {
     let t7 = q5.sin();
     let t8 = q6.cos();
     let t9 = q6.sin();
-    let t10 = p.o3x * t0;
-    let t11 = p.o4x * t0 * t2;
-    let t12 = p.o4x * t1 * t3;
-    let t13 = p.o4z * t0 * t3;
-    let t14 = p.o4z * t1 * t2;
-    let t15 = t1 * t3 * t5 - t0 * t2 * t5 - t0 * t3 * t4 - t1 * t2 * t4;
-    let t16 = p.o5x * t0 * t2 * t4;
-    let t17 = p.o5x * t0 * t3 * t5;
-    let t18 = p.o5x * t1 * t2 * t5;
-    let t19 = p.o5x * t1 * t3 * t4;
-    let t20 = t0 * t2 * t5 * t7 + t0 * t3 * t4 * t7 + t1 * t2 * t4 * t7
-        - t1 * t3 * t5 * t7;
-    let t21 = p.o6x * t0 * t2 * t4 * t6;
-    let t22 = p.o6x * t0 * t3 * t5 * t6;
-    let t23 = p.o6x * t1 * t2 * t5 * t6;
-    let t24 = p.o6x * t1 * t3 * t4 * t6;
-    let t25 = t0 * t3 * t5 * t6 - t0 * t2 * t4 * t6 + t1 * t2 * t5 * t6
-        + t1 * t3 * t4 * t6;
-    let t26 = p.c3x * (t1 * t3 - t0 * t2);
-    let t27 = p.c3z * (-t0 * t3 - t1 * t2);
-    let t28 = p.c4x * (t0 * t3 * t5 - t0 * t2 * t4 + t1 * t2 * t5 + t1 * t3 * t4);
-    let t29 = p.c4z * t15;
-    let t30 = p.c5x * t25;
-    let t31 = p.c5z * t15;
-    let t32 = p.c6x * t25;
-    let t33 = p.c6y
-        * (t0 * t2 * t4 * t7 * t8 - t0 * t2 * t5 * t9 - t0 * t3 * t4 * t9
-            - t0 * t3 * t5 * t7 * t8 - t1 * t2 * t4 * t9 - t1 * t2 * t5 * t7 * t8
-            - t1 * t3 * t4 * t7 * t8 + t1 * t3 * t5 * t9);
-    let t34 = p.c6z
-        * (t0 * t3 * t5 * t7 * t9 - t0 * t2 * t4 * t7 * t9 - t0 * t2 * t5 * t8
-            - t0 * t3 * t4 * t8 - t1 * t2 * t4 * t8 + t1 * t2 * t5 * t7 * t9
-            + t1 * t3 * t4 * t7 * t9 + t1 * t3 * t5 * t8);
+    let t10 = p.o6x + p.c6x;
+    let t11 = p.c6z * t9;
+    let t12 = p.c6y * t8;
+    let t13 = t11 - t12;
+    let t14 = p.c6y * t9;
+    let t15 = p.c6z * t8;
+    let t16 = -t14 - t15;
+    let t17 = t12 - t11;
+    let t18 = -p.o6x - p.c6x;
+    let t19 = t14 + t15;
+    let t20 = p.m4 * p.c4x;
+    let t21 = p.m4 * p.c4z;
+    let t22 = p.m5 * p.c5z;
+    let t23 = p.m6 * t16 - t21 - t22;
+    let t24 = -p.m4 - p.m5 - p.m6;
+    let t25 = p.m3 * p.c3x;
+    let t26 = p.m5 * p.c5x;
+    let t27 = t7 * t10 + t6 * t17;
+    let t28 = t4
+        * (p.g * t6 * (p.m6 * t18 - t26) + p.g * p.m6 * t7 * t17
+            + p.g * (p.o5x * (-p.m5 - p.m6) - t20));
+    let t29 = p.g * t5 * t23;
+    let t30 = t2 * (t28 + t29 + p.g * (p.o4x * t24 - t25));
+    let t31 = p.g * t6 * (p.m6 * t10 + t26) + p.g * p.m6 * t7 * t13
+        + p.g * (t20 + p.o5x * (p.m5 + p.m6));
+    let t32 = t5 * t31;
+    let t33 = p.g * t4 * t23;
+    let t34 = t32 + t33 + p.g * (p.o4z * t24 - p.m3 * p.c3z);
+    let t35 = t3 * t34;
+    let t36 = t2 * t34;
+    let t37 = t4 * t31;
+    let t38 = p.g * t5 * (t21 + t22 + p.m6 * t19);
+    let t39 = t3 * (t37 + t38 + p.g * (t25 + p.o4x * (p.m4 + p.m5 + p.m6)));
+    let t40 = t32 + t33;
+    let t41 = p.g * p.m6 * t5 * t13 + p.g * p.m6 * t4 * t7 * t16;
     [
         0.0,
-        p.g * p.m2 * (-p.c2x * t0 - p.c2z * t1) + p.g * p.m3 * (t26 - t10 + t27)
-            + p.g * p.m4 * (t12 - t10 - t11 - t13 - t14 + t28 + t29)
-            + p.g * p.m5
-                * (t12 - t10 - t11 - t13 - t14 - t16 + t17 + t18 + t19 + t30 + t31)
-            + p.g * p.m6
-                * (t12 - t10 - t11 - t13 - t14 - t16 + t17 + t18 + t19 - t21 + t22 + t23
-                    + t24 + t32 + t33 + t34),
-        p.g * p.m3 * (t26 + t27) + p.g * p.m4 * (t12 - t11 - t13 - t14 + t28 + t29)
-            + p.g * p.m5 * (t12 - t11 - t13 - t14 - t16 + t17 + t18 + t19 + t30 + t31)
-            + p.g * p.m6
-                * (t12 - t11 - t13 - t14 - t16 + t17 + t18 + t19 - t21 + t22 + t23 + t24
-                    + t32 + t33 + t34),
-        p.g * p.m4 * (t28 + t29) + p.g * p.m5 * (t17 - t16 + t18 + t19 + t30 + t31)
-            + p.g * p.m6
-                * (t17 - t16 + t18 + t19 - t21 + t22 + t23 + t24 + t32 + t33 + t34),
-        p.g * p.m5 * p.c5x * t20
-            + p.g * p.m6
-                * (p.o6x * t0 * t2 * t5 * t7 + p.o6x * t0 * t3 * t4 * t7
-                    + p.o6x * t1 * t2 * t4 * t7 - p.o6x * t1 * t3 * t5 * t7 + p.c6x * t20
-                    + p.c6y
-                        * (t0 * t2 * t5 * t6 * t8 + t0 * t3 * t4 * t6 * t8
-                            + t1 * t2 * t4 * t6 * t8 - t1 * t3 * t5 * t6 * t8)
-                    + p.c6z
-                        * (t1 * t3 * t5 * t6 * t9 - t0 * t2 * t5 * t6 * t9
-                            - t0 * t3 * t4 * t6 * t9 - t1 * t2 * t4 * t6 * t9)),
-        p.g * p.m6 * p.c6y * t0 * t2 * t4 * t8
-            - p.g * p.m6 * p.c6y * t0 * t2 * t5 * t7 * t9
-            - p.g * p.m6 * p.c6y * t0 * t3 * t4 * t7 * t9
-            - p.g * p.m6 * p.c6y * t0 * t3 * t5 * t8
-            - p.g * p.m6 * p.c6y * t1 * t2 * t4 * t7 * t9
-            - p.g * p.m6 * p.c6y * t1 * t2 * t5 * t8
-            - p.g * p.m6 * p.c6y * t1 * t3 * t4 * t8
-            + p.g * p.m6 * p.c6y * t1 * t3 * t5 * t7 * t9
-            - p.g * p.m6 * p.c6z * t0 * t2 * t4 * t9
-            - p.g * p.m6 * p.c6z * t0 * t2 * t5 * t7 * t8
-            - p.g * p.m6 * p.c6z * t0 * t3 * t4 * t7 * t8
-            + p.g * p.m6 * p.c6z * t0 * t3 * t5 * t9
-            - p.g * p.m6 * p.c6z * t1 * t2 * t4 * t7 * t8
-            + p.g * p.m6 * p.c6z * t1 * t2 * t5 * t9
-            + p.g * p.m6 * p.c6z * t1 * t3 * t4 * t9
-            + p.g * p.m6 * p.c6z * t1 * t3 * t5 * t7 * t8,
+        t0 * (t30 + t35 + p.g * (p.o3x * (-p.m3 - p.m4 - p.m5 - p.m6) - p.m2 * p.c2x))
+            + t1 * (t36 + t39 - p.g * p.m2 * p.c2z),
+        t0 * (t30 + t35) + t1 * (t36 + t39),
+        t0 * (t2 * (t28 + t29) + t3 * t40) + t1 * (t2 * t40 + t3 * (t37 + t38)),
+        p.g
+            * (p.m6
+                * (t0 * (t2 * t5 * t27 + t3 * t4 * t27)
+                    + t1 * (t2 * t4 * t27 + t3 * t5 * (t7 * t18 + t6 * t13)))
+                + p.m5 * p.c5x * t7
+                    * (t0 * (t2 * t5 + t3 * t4) + t1 * (t2 * t4 - t3 * t5))),
+        t0 * (t2 * (p.g * p.m6 * t4 * t17 + p.g * p.m6 * t5 * t7 * t16) + t3 * t41)
+            + t1 * (t2 * t41 + t3 * (p.g * p.m6 * t4 * t13 + p.g * p.m6 * t5 * t7 * t19)),
     ]
 }
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
@@ -2166,874 +2136,719 @@ pub fn state_matrices(
     let t314 = t7 * t303;
     let t315 = t6 * t8 * t305;
     let t316 = t6 * t9 * t307;
-    let t317 = p.i2yz * t0 - p.i2xy * t1
-        + p.m2 * (p.c2x * p.c2y * t1 - p.c2y * p.c2z * t0) + t146 + t147
-        + p.m3 * (t138 * t143 + t142 * t144) + t178 + t179
-        + p.m4 * (t154 * t171 + t160 * t172)
-        + p.m5 * (t187 * t203 + t188 * t207 + t189 * t209) + t228 + t229 + t230
-        + p.m6 * (t242 * t252 + t244 * t254 + t245 * t256) + t308 + t309 + t310;
-    let t318 = t146 + t147 + p.m3 * (p.c3z * t138 - p.c3x * t142) + t178 + t179
-        + p.m4 * (t154 * t175 + t160 * t176) + t228 + t229 + t230
-        + p.m5 * (t187 * t210 + t188 * t211 + t189 * t212) + t308 + t309 + t310
-        + p.m6 * (t242 * t259 + t244 * t268 + t245 * t277);
-    let t319 = t178 + t179 + p.m4 * (p.c4z * t154 - p.c4x * t160) + t228 + t229 + t230
-        + p.m5 * (p.c5z * t6 * t187 - p.c5z * t7 * t188 + t189 * t213) + t308 + t309
-        + t310 + p.m6 * (t242 * t278 + t244 * t279 + t245 * t280);
-    let t320 = t217 + t218 + t219 + p.m5 * p.c5x * t188
-        + p.m6 * (t242 * t281 + t244 * t284 + t245 * t285) + t66 * t303 + t126 * t305
-        + t127 * t307;
-    let t321 = t286 + t287 + t288 + p.m6 * (p.c6y * t245 - p.c6z * t244);
-    let t322 = p.m6 * p.c6y * p.c6y;
-    let t323 = p.m2 * t133 * (p.c2z * t0 - p.c2x * t1);
-    let t324 = t0 * t135;
-    let t325 = t1 * (-t136 - p.i2xx * t0);
-    let t326 = t1 * t137;
-    let t327 = t0 * (-t134 - p.i2zz * t1);
-    let t328 = t140 + t141;
-    let t329 = t138 * t328;
-    let t330 = p.c3x * t1 * t2;
-    let t331 = p.c3x * t0 * t3;
-    let t332 = p.c3z * t1 * t3;
-    let t333 = p.c3z * t0 * t2;
-    let t334 = t138 * t142;
-    let t335 = p.m3
-        * (2.0 * t329 + 2.0 * t139 * (t333 - t15 - t330 - t331 - t332) + 2.0 * t334);
-    let t336 = t11 - t10;
-    let t337 = t145 * t336;
-    let t338 = t14 * (t148 + p.i3xx * t336);
-    let t339 = t14 * t149;
-    let t340 = t12 * (p.i3xz * t336 + p.i3zz * t14);
-    let t341 = t156 + t157 + t158 - t159;
-    let t342 = t154 * t341;
-    let t343 = t33 * t152;
-    let t344 = t32 * t33;
-    let t345 = t36 - t15 - t34 - t35 - t37;
-    let t346 = t19 - t18 + t20 + t21;
-    let t347 = t38 * t346;
-    let t348 = t29 - t13 - t28 - t30 - t31;
-    let t349 = t153 * t346;
-    let t350 = t154 * t160;
-    let t351 = p.m4
-        * (2.0 * t342
+    let t317 = p.c6z * p.c6z;
+    let t318 = p.c6y * p.c6y;
+    let t319 = p.c6y * t9 + p.c6z * t8;
+    let t320 = p.i6xy * t8;
+    let t321 = p.i6xz * t9;
+    let t322 = p.i6yy - p.i6zz + p.m6 * (t317 - t318);
+    let t323 = p.i6yz - p.m6 * p.c6y * p.c6z;
+    let t324 = t320 - t321;
+    let t325 = t7 * t324;
+    let t326 = p.i6xx * t6;
+    let t327 = t9 * t322 + 2.0 * t8 * t323;
+    let t328 = p.m2 * t133 * (p.c2z * t0 - p.c2x * t1);
+    let t329 = t0 * t135;
+    let t330 = t1 * (-t136 - p.i2xx * t0);
+    let t331 = t1 * t137;
+    let t332 = t0 * (-t134 - p.i2zz * t1);
+    let t333 = t140 + t141;
+    let t334 = t138 * t333;
+    let t335 = p.c3x * t1 * t2;
+    let t336 = p.c3x * t0 * t3;
+    let t337 = p.c3z * t1 * t3;
+    let t338 = p.c3z * t0 * t2;
+    let t339 = t138 * t142;
+    let t340 = p.m3
+        * (2.0 * t334 + 2.0 * t139 * (t338 - t15 - t335 - t336 - t337) + 2.0 * t339);
+    let t341 = t11 - t10;
+    let t342 = t145 * t341;
+    let t343 = t14 * (t148 + p.i3xx * t341);
+    let t344 = t14 * t149;
+    let t345 = t12 * (p.i3xz * t341 + p.i3zz * t14);
+    let t346 = t156 + t157 + t158 - t159;
+    let t347 = t154 * t346;
+    let t348 = t33 * t152;
+    let t349 = t32 * t33;
+    let t350 = t36 - t15 - t34 - t35 - t37;
+    let t351 = t19 - t18 + t20 + t21;
+    let t352 = t38 * t351;
+    let t353 = t29 - t13 - t28 - t30 - t31;
+    let t354 = t153 * t351;
+    let t355 = t154 * t160;
+    let t356 = p.m4
+        * (2.0 * t347
             + 2.0 * t155
-                * (t343 + t22 * (t344 + t22 * t345 + t347 + t33 * t348) - t349
-                    - t33 * (t150 + t151 + t27 * t345 + t22 * t348)) + 2.0 * t350);
-    let t352 = t177 * t346;
-    let t353 = t33 * (t180 + p.i4xx * t346);
-    let t354 = t33 * t181;
-    let t355 = t22 * (p.i4xz * t346 + p.i4zz * t33);
-    let t356 = t52 - t53 - t54 - t55;
-    let t357 = t184 * t356;
-    let t358 = t22 * t61;
-    let t359 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
-    let t360 = t33 * t72;
-    let t361 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
-    let t362 = t358 + t27 * t359 + t360 + t22 * t361;
-    let t363 = t33 * t182;
-    let t364 = t61 * t67;
-    let t365 = t72 * t356;
-    let t366 = t364 + t56 * t359 + t365 + t67 * t361;
-    let t367 = t357 + t67 * t362 - t363 - t22 * t366;
-    let t368 = t33 * t183;
-    let t369 = t61 * t66;
-    let t370 = t48 - t47 + t49 + t50;
-    let t371 = t72 * t370;
-    let t372 = t369 + t51 * t359 + t371 + t66 * t361;
-    let t373 = t184 * t370;
-    let t374 = t368 + t22 * t372 - t373 - t66 * t362;
-    let t375 = t182 * t370;
-    let t376 = t183 * t356;
-    let t377 = t375 + t66 * t366 - t376 - t67 * t372;
-    let t378 = p.m5 * (2.0 * t187 * t367 + 2.0 * t188 * t374 + 2.0 * t189 * t377);
-    let t379 = t215 * t370;
-    let t380 = t66 * (p.i5xx * t370 + p.i5xy * t356 + p.i5xz * t33);
-    let t381 = t216 * t356;
-    let t382 = t67 * (p.i5xy * t370 + p.i5yy * t356 + p.i5yz * t33);
-    let t383 = t33 * t220;
-    let t384 = p.i5xz * t370;
-    let t385 = p.i5yz * t356;
-    let t386 = p.i5zz * t33;
-    let t387 = t22 * (t384 + t385 + t386);
-    let t388 = t95 - t96 - t97 - t98 - t99 - t100 - t101 + t102;
-    let t389 = t241 * t388;
-    let t390 = t117 * t127;
-    let t391 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130
+                * (t348 + t22 * (t349 + t22 * t350 + t352 + t33 * t353) - t354
+                    - t33 * (t150 + t151 + t27 * t350 + t22 * t353)) + 2.0 * t355);
+    let t357 = t177 * t351;
+    let t358 = t33 * (t180 + p.i4xx * t351);
+    let t359 = t33 * t181;
+    let t360 = t22 * (p.i4xz * t351 + p.i4zz * t33);
+    let t361 = t52 - t53 - t54 - t55;
+    let t362 = t184 * t361;
+    let t363 = t22 * t61;
+    let t364 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
+    let t365 = t33 * t72;
+    let t366 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
+    let t367 = t363 + t27 * t364 + t365 + t22 * t366;
+    let t368 = t33 * t182;
+    let t369 = t61 * t67;
+    let t370 = t72 * t361;
+    let t371 = t369 + t56 * t364 + t370 + t67 * t366;
+    let t372 = t362 + t67 * t367 - t368 - t22 * t371;
+    let t373 = t33 * t183;
+    let t374 = t61 * t66;
+    let t375 = t48 - t47 + t49 + t50;
+    let t376 = t72 * t375;
+    let t377 = t374 + t51 * t364 + t376 + t66 * t366;
+    let t378 = t184 * t375;
+    let t379 = t373 + t22 * t377 - t378 - t66 * t367;
+    let t380 = t182 * t375;
+    let t381 = t183 * t361;
+    let t382 = t380 + t66 * t371 - t381 - t67 * t377;
+    let t383 = p.m5 * (2.0 * t187 * t372 + 2.0 * t188 * t379 + 2.0 * t189 * t382);
+    let t384 = t215 * t375;
+    let t385 = t66 * (p.i5xx * t375 + p.i5xy * t361 + p.i5xz * t33);
+    let t386 = t216 * t361;
+    let t387 = t67 * (p.i5xy * t375 + p.i5yy * t361 + p.i5yz * t33);
+    let t388 = t33 * t220;
+    let t389 = p.i5xz * t375;
+    let t390 = p.i5yz * t361;
+    let t391 = p.i5zz * t33;
+    let t392 = t22 * (t389 + t390 + t391);
+    let t393 = t95 - t96 - t97 - t98 - t99 - t100 - t101 + t102;
+    let t394 = t241 * t393;
+    let t395 = t117 * t127;
+    let t396 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130
         + t131;
-    let t392 = t107 - t104 - t105 - t106 - t108 + t109 + t110 + t111;
-    let t393 = t132 * t392;
-    let t394 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115
+    let t397 = t107 - t104 - t105 - t106 - t108 + t109 + t110 + t111;
+    let t398 = t132 * t397;
+    let t399 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115
         + t116;
-    let t395 = t390 + t112 * t391 + t393 + t127 * t394;
-    let t396 = t240 * t392;
-    let t397 = t117 * t126;
-    let t398 = t132 * t388;
-    let t399 = t397 + t103 * t391 + t398 + t126 * t394;
-    let t400 = t389 + t126 * t395 - t396 - t127 * t399;
-    let t401 = t239 * t392;
-    let t402 = t66 * t117;
-    let t403 = t132 * t370;
-    let t404 = t402 + t51 * t391 + t403 + t66 * t394;
-    let t405 = t241 * t370;
-    let t406 = t401 + t127 * t404 - t405 - t66 * t395;
-    let t407 = t240 * t370;
-    let t408 = t239 * t388;
-    let t409 = t407 + t66 * t399 - t408 - t126 * t404;
-    let t410 = p.m6 * (2.0 * t242 * t400 + 2.0 * t244 * t406 + 2.0 * t245 * t409);
-    let t411 = t289 * t370;
-    let t412 = p.i6xx * t370;
-    let t413 = p.i6xy * t388;
-    let t414 = p.i6xz * t392;
-    let t415 = t66 * (t412 + t413 + t414);
-    let t416 = t291 * t388;
-    let t417 = t126 * (p.i6xy * t370 + p.i6yy * t388 + p.i6yz * t392);
-    let t418 = t292 * t392;
-    let t419 = t127 * (p.i6xz * t370 + p.i6yz * t388 + p.i6zz * t392);
-    let t420 = p.m3
-        * (2.0 * t329 + 2.0 * t334 + 2.0 * t139 * (t333 - t330 - t331 - t332));
-    let t421 = t36 - t34 - t35 - t37;
-    let t422 = t29 - t28 - t30 - t31;
-    let t423 = p.m4
-        * (2.0 * t342 + 2.0 * t350
+    let t400 = t395 + t112 * t396 + t398 + t127 * t399;
+    let t401 = t240 * t397;
+    let t402 = t117 * t126;
+    let t403 = t132 * t393;
+    let t404 = t402 + t103 * t396 + t403 + t126 * t399;
+    let t405 = t394 + t126 * t400 - t401 - t127 * t404;
+    let t406 = t239 * t397;
+    let t407 = t66 * t117;
+    let t408 = t132 * t375;
+    let t409 = t407 + t51 * t396 + t408 + t66 * t399;
+    let t410 = t241 * t375;
+    let t411 = t406 + t127 * t409 - t410 - t66 * t400;
+    let t412 = t240 * t375;
+    let t413 = t239 * t393;
+    let t414 = t412 + t66 * t404 - t413 - t126 * t409;
+    let t415 = p.m6 * (2.0 * t242 * t405 + 2.0 * t244 * t411 + 2.0 * t245 * t414);
+    let t416 = t289 * t375;
+    let t417 = p.i6xx * t375;
+    let t418 = p.i6xy * t393;
+    let t419 = p.i6xz * t397;
+    let t420 = t66 * (t417 + t418 + t419);
+    let t421 = t291 * t393;
+    let t422 = t126 * (p.i6xy * t375 + p.i6yy * t393 + p.i6yz * t397);
+    let t423 = t292 * t397;
+    let t424 = t127 * (p.i6xz * t375 + p.i6yz * t393 + p.i6zz * t397);
+    let t425 = p.m3
+        * (2.0 * t334 + 2.0 * t339 + 2.0 * t139 * (t338 - t335 - t336 - t337));
+    let t426 = t36 - t34 - t35 - t37;
+    let t427 = t29 - t28 - t30 - t31;
+    let t428 = p.m4
+        * (2.0 * t347 + 2.0 * t355
             + 2.0 * t155
-                * (t343 - t349 + t22 * (t344 + t347 + t22 * t421 + t33 * t422)
-                    - t33 * (t150 + t151 + t27 * t421 + t22 * t422)));
-    let t424 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
-    let t425 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
-    let t426 = t358 + t360 + t27 * t424 + t22 * t425;
-    let t427 = t364 + t365 + t56 * t424 + t67 * t425;
-    let t428 = t357 - t363 + t67 * t426 - t22 * t427;
-    let t429 = t369 + t371 + t51 * t424 + t66 * t425;
-    let t430 = t368 - t373 + t22 * t429 - t66 * t426;
-    let t431 = t375 - t376 + t66 * t427 - t67 * t429;
-    let t432 = p.m5 * (2.0 * t187 * t428 + 2.0 * t188 * t430 + 2.0 * t189 * t431);
-    let t433 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130 + t131;
-    let t434 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115 + t116;
-    let t435 = t390 + t393 + t112 * t433 + t127 * t434;
-    let t436 = t397 + t398 + t103 * t433 + t126 * t434;
-    let t437 = t389 - t396 + t126 * t435 - t127 * t436;
-    let t438 = t402 + t403 + t51 * t433 + t66 * t434;
-    let t439 = t401 - t405 + t127 * t438 - t66 * t435;
-    let t440 = t407 - t408 + t66 * t436 - t126 * t438;
-    let t441 = p.m6 * (2.0 * t242 * t437 + 2.0 * t244 * t439 + 2.0 * t245 * t440);
-    let t442 = p.m4
-        * (2.0 * t342 + 2.0 * t350
-            + 2.0 * t155 * (t343 - t349 + t22 * (t344 + t347) - t33 * (t150 + t151)));
-    let t443 = t71 - t68 - t69 - t70;
-    let t444 = t58 - t57 + t59 + t60;
-    let t445 = t358 + t360 + t27 * t443 + t22 * t444;
-    let t446 = t364 + t365 + t56 * t443 + t67 * t444;
-    let t447 = t357 - t363 + t67 * t445 - t22 * t446;
-    let t448 = t369 + t371 + t51 * t443 + t66 * t444;
-    let t449 = t368 - t373 + t22 * t448 - t66 * t445;
-    let t450 = t375 - t376 + t66 * t446 - t67 * t448;
-    let t451 = p.m5 * (2.0 * t187 * t447 + 2.0 * t188 * t449 + 2.0 * t189 * t450);
-    let t452 = t71 - t68 - t69 - t70 - t128 - t129 - t130 + t131;
-    let t453 = t58 - t57 + t59 + t60 - t113 + t114 + t115 + t116;
-    let t454 = t390 + t393 + t112 * t452 + t127 * t453;
-    let t455 = t397 + t398 + t103 * t452 + t126 * t453;
-    let t456 = t389 - t396 + t126 * t454 - t127 * t455;
-    let t457 = t402 + t403 + t51 * t452 + t66 * t453;
-    let t458 = t401 - t405 + t127 * t457 - t66 * t454;
-    let t459 = t407 - t408 + t66 * t455 - t126 * t457;
-    let t460 = p.m6 * (2.0 * t242 * t456 + 2.0 * t244 * t458 + 2.0 * t245 * t459);
-    let t461 = t62 + t63 + t64 - t65;
-    let t462 = t61 * t370 + t72 * t461;
-    let t463 = t184 * t461 - t22 * t462;
-    let t464 = t186 - t185;
-    let t465 = t66 * t462 - t183 * t461;
-    let t466 = p.m5 * (2.0 * t187 * t463 + 2.0 * t188 * t464 + 2.0 * t189 * t465);
-    let t467 = t67 * t215;
-    let t468 = t66 * (p.i5xx * t67 + p.i5xy * t461);
-    let t469 = t216 * t461;
-    let t470 = t67 * (t214 + p.i5yy * t461);
-    let t471 = p.i5xz * t67;
-    let t472 = p.i5yz * t461;
-    let t473 = t22 * (t471 + t472);
-    let t474 = t0 * t2 * t5 * t6 * t8 + t0 * t3 * t4 * t6 * t8 + t1 * t2 * t4 * t6 * t8
+                * (t348 - t354 + t22 * (t349 + t352 + t22 * t426 + t33 * t427)
+                    - t33 * (t150 + t151 + t27 * t426 + t22 * t427)));
+    let t429 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
+    let t430 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
+    let t431 = t363 + t365 + t27 * t429 + t22 * t430;
+    let t432 = t369 + t370 + t56 * t429 + t67 * t430;
+    let t433 = t362 - t368 + t67 * t431 - t22 * t432;
+    let t434 = t374 + t376 + t51 * t429 + t66 * t430;
+    let t435 = t373 - t378 + t22 * t434 - t66 * t431;
+    let t436 = t380 - t381 + t66 * t432 - t67 * t434;
+    let t437 = p.m5 * (2.0 * t187 * t433 + 2.0 * t188 * t435 + 2.0 * t189 * t436);
+    let t438 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130 + t131;
+    let t439 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115 + t116;
+    let t440 = t395 + t398 + t112 * t438 + t127 * t439;
+    let t441 = t402 + t403 + t103 * t438 + t126 * t439;
+    let t442 = t394 - t401 + t126 * t440 - t127 * t441;
+    let t443 = t407 + t408 + t51 * t438 + t66 * t439;
+    let t444 = t406 - t410 + t127 * t443 - t66 * t440;
+    let t445 = t412 - t413 + t66 * t441 - t126 * t443;
+    let t446 = p.m6 * (2.0 * t242 * t442 + 2.0 * t244 * t444 + 2.0 * t245 * t445);
+    let t447 = p.m4
+        * (2.0 * t347 + 2.0 * t355
+            + 2.0 * t155 * (t348 - t354 + t22 * (t349 + t352) - t33 * (t150 + t151)));
+    let t448 = t71 - t68 - t69 - t70;
+    let t449 = t58 - t57 + t59 + t60;
+    let t450 = t363 + t365 + t27 * t448 + t22 * t449;
+    let t451 = t369 + t370 + t56 * t448 + t67 * t449;
+    let t452 = t362 - t368 + t67 * t450 - t22 * t451;
+    let t453 = t374 + t376 + t51 * t448 + t66 * t449;
+    let t454 = t373 - t378 + t22 * t453 - t66 * t450;
+    let t455 = t380 - t381 + t66 * t451 - t67 * t453;
+    let t456 = p.m5 * (2.0 * t187 * t452 + 2.0 * t188 * t454 + 2.0 * t189 * t455);
+    let t457 = t71 - t68 - t69 - t70 - t128 - t129 - t130 + t131;
+    let t458 = t58 - t57 + t59 + t60 - t113 + t114 + t115 + t116;
+    let t459 = t395 + t398 + t112 * t457 + t127 * t458;
+    let t460 = t402 + t403 + t103 * t457 + t126 * t458;
+    let t461 = t394 - t401 + t126 * t459 - t127 * t460;
+    let t462 = t407 + t408 + t51 * t457 + t66 * t458;
+    let t463 = t406 - t410 + t127 * t462 - t66 * t459;
+    let t464 = t412 - t413 + t66 * t460 - t126 * t462;
+    let t465 = p.m6 * (2.0 * t242 * t461 + 2.0 * t244 * t463 + 2.0 * t245 * t464);
+    let t466 = t62 + t63 + t64 - t65;
+    let t467 = t61 * t375 + t72 * t466;
+    let t468 = t184 * t466 - t22 * t467;
+    let t469 = t186 - t185;
+    let t470 = t66 * t467 - t183 * t466;
+    let t471 = p.m5 * (2.0 * t187 * t468 + 2.0 * t188 * t469 + 2.0 * t189 * t470);
+    let t472 = t67 * t215;
+    let t473 = t66 * (p.i5xx * t67 + p.i5xy * t466);
+    let t474 = t216 * t466;
+    let t475 = t67 * (t214 + p.i5yy * t466);
+    let t476 = p.i5xz * t67;
+    let t477 = p.i5yz * t466;
+    let t478 = t22 * (t476 + t477);
+    let t479 = t0 * t2 * t5 * t6 * t8 + t0 * t3 * t4 * t6 * t8 + t1 * t2 * t4 * t6 * t8
         - t1 * t3 * t5 * t6 * t8;
-    let t475 = p.o6x * t0 * t3 * t5 * t7 - p.o6x * t0 * t2 * t4 * t7
+    let t480 = p.o6x * t0 * t3 * t5 * t7 - p.o6x * t0 * t2 * t4 * t7
         + p.o6x * t1 * t2 * t5 * t7 + p.o6x * t1 * t3 * t4 * t7;
-    let t476 = p.o6x * t7 * t7 * t9;
-    let t477 = p.o6x * t6 * t6 * t9;
-    let t478 = t1 * t3 * t5 * t6 * t9 - t0 * t2 * t5 * t6 * t9 - t0 * t3 * t4 * t6 * t9
+    let t481 = p.o6x * t7 * t7 * t9;
+    let t482 = p.o6x * t6 * t6 * t9;
+    let t483 = t1 * t3 * t5 * t6 * t9 - t0 * t2 * t5 * t6 * t9 - t0 * t3 * t4 * t6 * t9
         - t1 * t2 * t4 * t6 * t9;
-    let t479 = p.o6x * t0 * t2 * t5 * t7 + p.o6x * t0 * t3 * t4 * t7
+    let t484 = p.o6x * t0 * t2 * t5 * t7 + p.o6x * t0 * t3 * t4 * t7
         + p.o6x * t1 * t2 * t4 * t7 - p.o6x * t1 * t3 * t5 * t7;
-    let t480 = t117
+    let t485 = t117
         * (t0 * t2 * t4 * t6 * t9 - t0 * t3 * t5 * t6 * t9 - t1 * t2 * t5 * t6 * t9
-            - t1 * t3 * t4 * t6 * t9) + t112 * t475 + t476 - t477 + t132 * t478
-        + t127 * t479;
-    let t481 = p.o6x * t7 * t7 * t8;
-    let t482 = p.o6x * t6 * t6 * t8;
-    let t483 = t117
+            - t1 * t3 * t4 * t6 * t9) + t112 * t480 + t481 - t482 + t132 * t483
+        + t127 * t484;
+    let t486 = p.o6x * t7 * t7 * t8;
+    let t487 = p.o6x * t6 * t6 * t8;
+    let t488 = t117
         * (t0 * t3 * t5 * t6 * t8 - t0 * t2 * t4 * t6 * t8 + t1 * t2 * t5 * t6 * t8
-            + t1 * t3 * t4 * t6 * t8) + t103 * t475 - t481 + t482 + t132 * t474
-        + t126 * t479;
-    let t484 = t241 * t474 + t126 * t480 - t240 * t478 - t127 * t483;
-    let t485 = p.o6x * t6 * t7;
-    let t486 = t56 * t117 + t51 * t475 + 2.0 * t485 + t67 * t132 + t66 * t479;
-    let t487 = t239 * t478 + t127 * t486 - t67 * t241 - t66 * t480;
-    let t488 = t67 * t240 + t66 * t483 - t239 * t474 - t126 * t486;
-    let t489 = p.m6 * (2.0 * t242 * t484 + 2.0 * t244 * t487 + 2.0 * t245 * t488);
-    let t490 = t67 * t289;
-    let t491 = p.i6xx * t67;
-    let t492 = p.i6xy * t474;
-    let t493 = p.i6xz * t478;
-    let t494 = t66 * (t491 + t492 + t493);
-    let t495 = t291 * t474;
-    let t496 = t126 * (p.i6xy * t67 + p.i6yy * t474 + p.i6yz * t478);
-    let t497 = t292 * t478;
-    let t498 = t127 * (p.i6xz * t67 + p.i6yz * t474 + p.i6zz * t478);
-    let t499 = t121 - t118 - t119 - t120 - t122 + t123 + t124 + t125;
-    let t500 = t117 * t388 - t234 + t132 * t499;
-    let t501 = t127 * t241 + t126 * t500 - t240 * t499 - t127 * t238;
-    let t502 = t239 * t499 - t66 * t500;
-    let t503 = t66 * t238 - t243;
-    let t504 = p.m6 * (2.0 * t242 * t501 + 2.0 * t244 * t502 + 2.0 * t245 * t503);
-    let t505 = p.i6xy * t127;
-    let t506 = p.i6xz * t499;
-    let t507 = t66 * (t505 + t506);
-    let t508 = t127 * t291;
-    let t509 = t126 * (p.i6yy * t127 + p.i6yz * t499);
-    let t510 = t292 * t499;
-    let t511 = t127 * (t290 + p.i6zz * t499);
-    let t512 = p.i3xy * t336;
-    let t513 = p.i3yz * t14;
-    let t514 = t143 * t328;
-    let t515 = t138 * t144;
-    let t516 = p.i4xy * t346;
-    let t517 = p.i4yz * t33;
-    let t518 = t171 * t341;
-    let t519 = t154 * t172;
-    let t520 = t222 * t370;
-    let t521 = t224 * t356;
-    let t522 = t33 * t227;
-    let t523 = t296 * t370;
-    let t524 = t298 * t388;
-    let t525 = t300 * t392;
-    let t526 = p.m3 * (t514 + t515 + p.o3x * t2 * t138 + p.o3x * t3 * t142);
-    let t527 = t161 - t162;
-    let t528 = t166 + t167;
-    let t529 = p.m4 * (t518 + t519 + t154 * t527 + t160 * t528);
-    let t530 = t190 - t191;
-    let t531 = t195 - t194;
-    let t532 = p.m5
-        * (t203 * t428 + t187 * t530 + t207 * t430 + t188 * t531 + t209 * t431
-            + t189 * t528);
-    let t533 = t85 * t91;
-    let t534 = t94 * (t81 - t78 - t79 - t80);
-    let t535 = t43 - t16 - t17 - t42 - t83 + t84;
-    let t536 = t533 + t82 * t94 + t534 + t91 * t535;
-    let t537 = t85 * t90;
-    let t538 = t73 - t74 - t75 - t76;
-    let t539 = t94 * t538;
-    let t540 = t537 + t77 * t94 + t539 + t90 * t535;
-    let t541 = t6 * t8 * t536 + t6 * t9 * t540;
-    let t542 = t44 * t85;
-    let t543 = t94 * (t40 - t39);
-    let t544 = t542 + t41 * t94 + t543 + t44 * t535;
-    let t545 = -t6 * t9 * t544 - t7 * t536;
-    let t546 = t7 * t540 - t6 * t8 * t544;
-    let t547 = p.m6
-        * (t252 * t437 + t242 * t541 + t254 * t439 + t244 * t545 + t256 * t440
-            + t245 * t546);
-    let t548 = p.m4 * (t518 + t519 + t154 * t165 + t160 * t170);
-    let t549 = t190 - t191 + t192 - t193;
-    let t550 = t195 - t194 - t196 + t197;
-    let t551 = p.m5
-        * (t203 * t447 + t187 * t549 + t207 * t449 + t188 * t550 + t209 * t450
+            + t1 * t3 * t4 * t6 * t8) + t103 * t480 - t486 + t487 + t132 * t479
+        + t126 * t484;
+    let t489 = t241 * t479 + t126 * t485 - t240 * t483 - t127 * t488;
+    let t490 = p.o6x * t6 * t7;
+    let t491 = t56 * t117 + t51 * t480 + 2.0 * t490 + t67 * t132 + t66 * t484;
+    let t492 = t239 * t483 + t127 * t491 - t67 * t241 - t66 * t485;
+    let t493 = t67 * t240 + t66 * t488 - t239 * t479 - t126 * t491;
+    let t494 = p.m6 * (2.0 * t242 * t489 + 2.0 * t244 * t492 + 2.0 * t245 * t493);
+    let t495 = t67 * t289;
+    let t496 = p.i6xx * t67;
+    let t497 = p.i6xy * t479;
+    let t498 = p.i6xz * t483;
+    let t499 = t66 * (t496 + t497 + t498);
+    let t500 = t291 * t479;
+    let t501 = t126 * (p.i6xy * t67 + p.i6yy * t479 + p.i6yz * t483);
+    let t502 = t292 * t483;
+    let t503 = t127 * (p.i6xz * t67 + p.i6yz * t479 + p.i6zz * t483);
+    let t504 = t121 - t118 - t119 - t120 - t122 + t123 + t124 + t125;
+    let t505 = t117 * t393 - t234 + t132 * t504;
+    let t506 = t127 * t241 + t126 * t505 - t240 * t504 - t127 * t238;
+    let t507 = t239 * t504 - t66 * t505;
+    let t508 = t66 * t238 - t243;
+    let t509 = p.m6 * (2.0 * t242 * t506 + 2.0 * t244 * t507 + 2.0 * t245 * t508);
+    let t510 = p.i6xy * t127;
+    let t511 = p.i6xz * t504;
+    let t512 = t66 * (t510 + t511);
+    let t513 = t127 * t291;
+    let t514 = t126 * (p.i6yy * t127 + p.i6yz * t504);
+    let t515 = t292 * t504;
+    let t516 = t127 * (t290 + p.i6zz * t504);
+    let t517 = p.i3xy * t341;
+    let t518 = p.i3yz * t14;
+    let t519 = t143 * t333;
+    let t520 = t138 * t144;
+    let t521 = p.i4xy * t351;
+    let t522 = p.i4yz * t33;
+    let t523 = t171 * t346;
+    let t524 = t154 * t172;
+    let t525 = t222 * t375;
+    let t526 = t224 * t361;
+    let t527 = t33 * t227;
+    let t528 = t296 * t375;
+    let t529 = t298 * t393;
+    let t530 = t300 * t397;
+    let t531 = p.m3 * (t519 + t520 + p.o3x * t2 * t138 + p.o3x * t3 * t142);
+    let t532 = t161 - t162;
+    let t533 = t166 + t167;
+    let t534 = p.m4 * (t523 + t524 + t154 * t532 + t160 * t533);
+    let t535 = t190 - t191;
+    let t536 = t195 - t194;
+    let t537 = p.m5
+        * (t203 * t433 + t187 * t535 + t207 * t435 + t188 * t536 + t209 * t436
+            + t189 * t533);
+    let t538 = t85 * t91;
+    let t539 = t94 * (t81 - t78 - t79 - t80);
+    let t540 = t43 - t16 - t17 - t42 - t83 + t84;
+    let t541 = t538 + t82 * t94 + t539 + t91 * t540;
+    let t542 = t85 * t90;
+    let t543 = t73 - t74 - t75 - t76;
+    let t544 = t94 * t543;
+    let t545 = t542 + t77 * t94 + t544 + t90 * t540;
+    let t546 = t6 * t8 * t541 + t6 * t9 * t545;
+    let t547 = t44 * t85;
+    let t548 = t94 * (t40 - t39);
+    let t549 = t547 + t41 * t94 + t548 + t44 * t540;
+    let t550 = -t6 * t9 * t549 - t7 * t541;
+    let t551 = t7 * t545 - t6 * t8 * t549;
+    let t552 = p.m6
+        * (t252 * t442 + t242 * t546 + t254 * t444 + t244 * t550 + t256 * t445
+            + t245 * t551);
+    let t553 = p.m4 * (t523 + t524 + t154 * t165 + t160 * t170);
+    let t554 = t190 - t191 + t192 - t193;
+    let t555 = t195 - t194 - t196 + t197;
+    let t556 = p.m5
+        * (t203 * t452 + t187 * t554 + t207 * t454 + t188 * t555 + t209 * t455
             + t170 * t189);
-    let t552 = -t45 - t46 - t92 - t93;
-    let t553 = t43 - t42 - t83 + t84;
-    let t554 = t533 + t534 + t82 * t552 + t91 * t553;
-    let t555 = t537 + t539 + t77 * t552 + t90 * t553;
-    let t556 = t6 * t8 * t554 + t6 * t9 * t555;
-    let t557 = t542 + t543 + t41 * t552 + t44 * t553;
-    let t558 = -t6 * t9 * t557 - t7 * t554;
-    let t559 = t7 * t555 - t6 * t8 * t557;
-    let t560 = p.m6
-        * (t252 * t456 + t242 * t556 + t254 * t458 + t244 * t558 + t256 * t459
-            + t245 * t559);
-    let t561 = -t198 - t199 - t200 - t201 - t202;
-    let t562 = p.c5x * t7 * t189;
-    let t563 = p.m5
-        * (t203 * t463 + t187 * t207 + t207 * t464 + t188 * t561 + t209 * t465 + t562);
-    let t564 = t67 * t222;
-    let t565 = p.i5xx * t6 - t223;
-    let t566 = t66 * t565;
-    let t567 = t224 * t461;
-    let t568 = t221 - p.i5yy * t7;
-    let t569 = t67 * t568;
-    let t570 = p.i5xz * t6;
-    let t571 = p.i5yz * t7;
-    let t572 = t22 * (t570 - t571);
-    let t573 = p.o6x * t3 * t5 * t7 - p.o6x * t2 * t4 * t7;
-    let t574 = p.o6x * t2 * t5 * t7 + p.o6x * t3 * t4 * t7;
-    let t575 = t476 - t477 + t85 * (t2 * t4 * t6 * t9 - t3 * t5 * t6 * t9) + t82 * t573
-        + t94 * (-t2 * t5 * t6 * t9 - t3 * t4 * t6 * t9) + t91 * t574;
-    let t576 = t482 - t481 + t85 * (t3 * t5 * t6 * t8 - t2 * t4 * t6 * t8) + t77 * t573
-        + t94 * (t2 * t5 * t6 * t8 + t3 * t4 * t6 * t8) + t90 * t574;
-    let t577 = t6 * t8 * t575 - t7 * t8 * t251 - t7 * t9 * t250 + t6 * t9 * t576;
-    let t578 = 2.0 * t485 + (t3 * t5 * t7 - t2 * t4 * t7) * t85 + t41 * t573
-        + (t3 * t4 * t7 + t2 * t5 * t7) * t94 + t44 * t574;
-    let t579 = t7 * t9 * t249 - t6 * t9 * t578 - t6 * t251 - t7 * t575;
-    let t580 = t6 * t250 + t7 * t576 + t7 * t8 * t249 - t6 * t8 * t578;
-    let t581 = p.m6
-        * (t252 * t484 + t242 * t577 + t254 * t487 + t244 * t579 + t256 * t488
-            + t245 * t580);
-    let t582 = t67 * t296;
-    let t583 = p.i6xx * t6;
-    let t584 = p.i6xy * t7 * t8;
-    let t585 = p.i6xz * t7 * t9;
-    let t586 = t583 - t584 + t585;
-    let t587 = t66 * t586;
-    let t588 = t298 * t474;
-    let t589 = p.i6xy * t6 - p.i6yy * t7 * t8 + p.i6yz * t7 * t9;
-    let t590 = t126 * t589;
-    let t591 = t300 * t478;
-    let t592 = p.i6xz * t6 - p.i6yz * t7 * t8 + p.i6zz * t7 * t9;
-    let t593 = t127 * t592;
-    let t594 = t85 * t538 - t234 + t94 * (t89 - t86 - t87 - t88);
-    let t595 = t6 * t8 * t594 - t6 * t9 * t251 + t6 * t8 * t250 + t6 * t9 * t248;
-    let t596 = -t255 - t7 * t594;
-    let t597 = t253 + t7 * t248;
-    let t598 = p.m6
-        * (t252 * t501 + t242 * t595 + t254 * t502 + t244 * t596 + t256 * t503
-            + t245 * t597);
-    let t599 = p.i6xy * t6 * t9;
-    let t600 = p.i6xz * t6 * t8;
-    let t601 = -t599 - t600;
-    let t602 = t66 * t601;
-    let t603 = t127 * t298;
-    let t604 = -t299 - p.i6yy * t6 * t9;
-    let t605 = t126 * t604;
-    let t606 = t300 * t499;
-    let t607 = -t297 - p.i6zz * t6 * t8;
-    let t608 = t127 * t607;
-    let t609 = p.m3 * (p.c3z * t328 - p.c3x * t138);
-    let t610 = t175 * t341;
-    let t611 = t154 * t176;
-    let t612 = p.m4 * (t610 + t611);
-    let t613 = p.m5 * (t210 * t367 + t211 * t374 + t212 * t377);
-    let t614 = p.m6 * (t259 * t400 + t268 * t406 + t277 * t409);
-    let t615 = p.m4 * (t610 + t611 + t154 * t173 + t160 * t174);
-    let t616 = t192 - t193;
-    let t617 = t197 - t196;
-    let t618 = p.m5
-        * (t210 * t447 + t187 * t616 + t211 * t449 + t188 * t617 + t212 * t450
+    let t557 = -t45 - t46 - t92 - t93;
+    let t558 = t43 - t42 - t83 + t84;
+    let t559 = t538 + t539 + t82 * t557 + t91 * t558;
+    let t560 = t542 + t544 + t77 * t557 + t90 * t558;
+    let t561 = t6 * t8 * t559 + t6 * t9 * t560;
+    let t562 = t547 + t548 + t41 * t557 + t44 * t558;
+    let t563 = -t6 * t9 * t562 - t7 * t559;
+    let t564 = t7 * t560 - t6 * t8 * t562;
+    let t565 = p.m6
+        * (t252 * t461 + t242 * t561 + t254 * t463 + t244 * t563 + t256 * t464
+            + t245 * t564);
+    let t566 = -t198 - t199 - t200 - t201 - t202;
+    let t567 = p.c5x * t7 * t189;
+    let t568 = p.m5
+        * (t203 * t468 + t187 * t207 + t207 * t469 + t188 * t566 + t209 * t470 + t567);
+    let t569 = t67 * t222;
+    let t570 = p.i5xx * t6 - t223;
+    let t571 = t66 * t570;
+    let t572 = t224 * t466;
+    let t573 = t221 - p.i5yy * t7;
+    let t574 = t67 * t573;
+    let t575 = p.i5xz * t6;
+    let t576 = p.i5yz * t7;
+    let t577 = t22 * (t575 - t576);
+    let t578 = p.o6x * t3 * t5 * t7 - p.o6x * t2 * t4 * t7;
+    let t579 = p.o6x * t2 * t5 * t7 + p.o6x * t3 * t4 * t7;
+    let t580 = t481 - t482 + t85 * (t2 * t4 * t6 * t9 - t3 * t5 * t6 * t9) + t82 * t578
+        + t94 * (-t2 * t5 * t6 * t9 - t3 * t4 * t6 * t9) + t91 * t579;
+    let t581 = t487 - t486 + t85 * (t3 * t5 * t6 * t8 - t2 * t4 * t6 * t8) + t77 * t578
+        + t94 * (t2 * t5 * t6 * t8 + t3 * t4 * t6 * t8) + t90 * t579;
+    let t582 = t6 * t8 * t580 - t7 * t8 * t251 - t7 * t9 * t250 + t6 * t9 * t581;
+    let t583 = 2.0 * t490 + (t3 * t5 * t7 - t2 * t4 * t7) * t85 + t41 * t578
+        + (t3 * t4 * t7 + t2 * t5 * t7) * t94 + t44 * t579;
+    let t584 = t7 * t9 * t249 - t6 * t9 * t583 - t6 * t251 - t7 * t580;
+    let t585 = t6 * t250 + t7 * t581 + t7 * t8 * t249 - t6 * t8 * t583;
+    let t586 = p.m6
+        * (t252 * t489 + t242 * t582 + t254 * t492 + t244 * t584 + t256 * t493
+            + t245 * t585);
+    let t587 = t67 * t296;
+    let t588 = p.i6xy * t7 * t8;
+    let t589 = p.i6xz * t7 * t9;
+    let t590 = t326 - t588 + t589;
+    let t591 = t66 * t590;
+    let t592 = t298 * t479;
+    let t593 = p.i6xy * t6 - p.i6yy * t7 * t8 + p.i6yz * t7 * t9;
+    let t594 = t126 * t593;
+    let t595 = t300 * t483;
+    let t596 = p.i6xz * t6 - p.i6yz * t7 * t8 + p.i6zz * t7 * t9;
+    let t597 = t127 * t596;
+    let t598 = t85 * t543 - t234 + t94 * (t89 - t86 - t87 - t88);
+    let t599 = t6 * t8 * t598 - t6 * t9 * t251 + t6 * t8 * t250 + t6 * t9 * t248;
+    let t600 = -t255 - t7 * t598;
+    let t601 = t253 + t7 * t248;
+    let t602 = p.m6
+        * (t252 * t506 + t242 * t599 + t254 * t507 + t244 * t600 + t256 * t508
+            + t245 * t601);
+    let t603 = p.i6xy * t6 * t9;
+    let t604 = p.i6xz * t6 * t8;
+    let t605 = -t603 - t604;
+    let t606 = t66 * t605;
+    let t607 = t127 * t298;
+    let t608 = -t299 - p.i6yy * t6 * t9;
+    let t609 = t126 * t608;
+    let t610 = t300 * t504;
+    let t611 = -t297 - p.i6zz * t6 * t8;
+    let t612 = t127 * t611;
+    let t613 = p.m3 * (p.c3z * t333 - p.c3x * t138);
+    let t614 = t175 * t346;
+    let t615 = t154 * t176;
+    let t616 = p.m4 * (t614 + t615);
+    let t617 = p.m5 * (t210 * t372 + t211 * t379 + t212 * t382);
+    let t618 = p.m6 * (t259 * t405 + t268 * t411 + t277 * t414);
+    let t619 = p.m4 * (t614 + t615 + t154 * t173 + t160 * t174);
+    let t620 = t192 - t193;
+    let t621 = t197 - t196;
+    let t622 = p.m5
+        * (t210 * t452 + t187 * t620 + t211 * t454 + t188 * t621 + t212 * t455
             + t174 * t189);
-    let t619 = p.o4x * t5 * t9 - p.o4x * t4 * t7 * t8 + p.o4z * t4 * t9
+    let t623 = p.o4x * t5 * t9 - p.o4x * t4 * t7 * t8 + p.o4z * t4 * t9
         + p.o4z * t5 * t7 * t8;
-    let t620 = p.o4x * t4 * t7 * t9 + p.o4x * t5 * t8 + p.o4z * t4 * t8
+    let t624 = p.o4x * t4 * t7 * t9 + p.o4x * t5 * t8 + p.o4z * t4 * t8
         - p.o4z * t5 * t7 * t9;
-    let t621 = p.m6
-        * (t259 * t456 + t242 * t616 + t268 * t458 + t244 * t619 + t277 * t459
-            + t245 * t620);
-    let t622 = -t200 - t201 - t202;
-    let t623 = p.m5
-        * (t562 + t210 * t463 + t187 * t211 + t211 * t464 + t188 * t622 + t212 * t465);
-    let t624 = p.c6y * t7 * t9;
-    let t625 = p.c6z * t7 * t8;
-    let t626 = -t204 - t205 - t624 - t625;
-    let t627 = p.o6x * t7 * t9;
-    let t628 = p.c6x * t7 * t9;
-    let t629 = p.c6z * t6;
-    let t630 = t627 - p.o4x * t5 * t6 * t8 - p.o4z * t4 * t6 * t8 + t628 - t629;
-    let t631 = p.o6x * t7 * t8;
-    let t632 = p.c6x * t7 * t8;
-    let t633 = p.c6y * t6;
-    let t634 = p.o4x * t5 * t6 * t9 + p.o4z * t4 * t6 * t9 + t631 + t632 + t633;
-    let t635 = p.m6
-        * (t259 * t484 + t242 * t626 + t268 * t487 + t244 * t630 + t277 * t488
-            + t245 * t634);
-    let t636 = p.c6y * t6 * t8 - p.c6z * t6 * t9;
-    let t637 = t242 * t636;
-    let t638 = t270 - t269 + t271 + t272 - t273 - t274 - t275;
-    let t639 = t260 + t261 + t262 - t263 + t264 + t265 + t266;
-    let t640 = p.m6
-        * (t259 * t501 + t637 + t268 * t502 + t244 * t638 + t277 * t503 + t245 * t639);
-    let t641 = p.m4 * (p.c4z * t341 - p.c4x * t154);
-    let t642 = p.m5 * (p.c5z * t6 * t367 - p.c5z * t7 * t374 + t213 * t377);
-    let t643 = p.m6 * (t278 * t400 + t279 * t406 + t280 * t409);
-    let t644 = p.m5 * (p.c5z * t6 * t428 - p.c5z * t7 * t430 + t213 * t431);
-    let t645 = p.m6 * (t278 * t437 + t279 * t439 + t280 * t440);
-    let t646 = p.m5
-        * (t562 - p.c5z * t7 * t187 + p.c5z * t6 * t463 - p.c5z * t6 * t188
-            - p.c5z * t7 * t464 + t213 * t465);
-    let t647 = -t624 - t625;
-    let t648 = t627 + t628 - t629;
-    let t649 = t631 + t632 + t633;
-    let t650 = p.m6
-        * (t278 * t484 + t242 * t647 + t279 * t487 + t244 * t648 + t280 * t488
-            + t245 * t649);
-    let t651 = -t273 - t274 - t275;
-    let t652 = t264 + t265 + t266;
-    let t653 = p.m6
-        * (t637 + t278 * t501 + t279 * t502 + t244 * t651 + t280 * t503 + t245 * t652);
-    let t654 = p.m5 * p.c5x * t374;
-    let t655 = p.m6 * (t281 * t400 + t284 * t406 + t285 * t409);
-    let t656 = t303 * t370;
-    let t657 = t305 * t388;
-    let t658 = t307 * t392;
-    let t659 = p.m5 * p.c5x * t430;
-    let t660 = p.m6 * (t281 * t437 + t284 * t439 + t285 * t440);
-    let t661 = p.m5 * p.c5x * t449;
-    let t662 = p.m6 * (t281 * t456 + t284 * t458 + t285 * t459);
-    let t663 = p.c6z * t8 + p.c6y * t9;
-    let t664 = -t282 - t283;
-    let t665 = p.m6
-        * (t281 * t501 + t242 * t663 + t284 * t502 + t244 * t285 + t285 * t503
-            + t245 * t664);
-    let t666 = p.i6xy * t8;
-    let t667 = p.i6xz * t9;
-    let t668 = t666 - t667;
-    let t669 = t66 * t668;
+    let t625 = p.m6
+        * (t259 * t461 + t242 * t620 + t268 * t463 + t244 * t623 + t277 * t464
+            + t245 * t624);
+    let t626 = -t200 - t201 - t202;
+    let t627 = p.m5
+        * (t567 + t210 * t468 + t187 * t211 + t211 * t469 + t188 * t626 + t212 * t470);
+    let t628 = p.c6y * t7 * t9;
+    let t629 = p.c6z * t7 * t8;
+    let t630 = -t204 - t205 - t628 - t629;
+    let t631 = p.o6x * t7 * t9;
+    let t632 = p.c6x * t7 * t9;
+    let t633 = p.c6z * t6;
+    let t634 = t631 - p.o4x * t5 * t6 * t8 - p.o4z * t4 * t6 * t8 + t632 - t633;
+    let t635 = p.o6x * t7 * t8;
+    let t636 = p.c6x * t7 * t8;
+    let t637 = p.c6y * t6;
+    let t638 = p.o4x * t5 * t6 * t9 + p.o4z * t4 * t6 * t9 + t635 + t636 + t637;
+    let t639 = p.m6
+        * (t259 * t489 + t242 * t630 + t268 * t492 + t244 * t634 + t277 * t493
+            + t245 * t638);
+    let t640 = p.c6y * t6 * t8 - p.c6z * t6 * t9;
+    let t641 = t242 * t640;
+    let t642 = t270 - t269 + t271 + t272 - t273 - t274 - t275;
+    let t643 = t260 + t261 + t262 - t263 + t264 + t265 + t266;
+    let t644 = p.m6
+        * (t259 * t506 + t641 + t268 * t507 + t244 * t642 + t277 * t508 + t245 * t643);
+    let t645 = p.m4 * (p.c4z * t346 - p.c4x * t154);
+    let t646 = p.m5 * (p.c5z * t6 * t372 - p.c5z * t7 * t379 + t213 * t382);
+    let t647 = p.m6 * (t278 * t405 + t279 * t411 + t280 * t414);
+    let t648 = p.m5 * (p.c5z * t6 * t433 - p.c5z * t7 * t435 + t213 * t436);
+    let t649 = p.m6 * (t278 * t442 + t279 * t444 + t280 * t445);
+    let t650 = p.m5
+        * (t567 - p.c5z * t7 * t187 + p.c5z * t6 * t468 - p.c5z * t6 * t188
+            - p.c5z * t7 * t469 + t213 * t470);
+    let t651 = -t628 - t629;
+    let t652 = t631 + t632 - t633;
+    let t653 = t635 + t636 + t637;
+    let t654 = p.m6
+        * (t278 * t489 + t242 * t651 + t279 * t492 + t244 * t652 + t280 * t493
+            + t245 * t653);
+    let t655 = -t273 - t274 - t275;
+    let t656 = t264 + t265 + t266;
+    let t657 = p.m6
+        * (t641 + t278 * t506 + t279 * t507 + t244 * t655 + t280 * t508 + t245 * t656);
+    let t658 = p.m5 * p.c5x * t379;
+    let t659 = p.m6 * (t281 * t405 + t284 * t411 + t285 * t414);
+    let t660 = t303 * t375;
+    let t661 = t305 * t393;
+    let t662 = t307 * t397;
+    let t663 = p.m5 * p.c5x * t435;
+    let t664 = p.m6 * (t281 * t442 + t284 * t444 + t285 * t445);
+    let t665 = p.m5 * p.c5x * t454;
+    let t666 = p.m6 * (t281 * t461 + t284 * t463 + t285 * t464);
+    let t667 = -t282 - t283;
+    let t668 = p.m6
+        * (t281 * t506 + t242 * t319 + t284 * t507 + t244 * t285 + t285 * t508
+            + t245 * t667);
+    let t669 = t66 * t324;
     let t670 = t127 * t305;
     let t671 = p.i6yy * t8 - t306;
     let t672 = t126 * t671;
-    let t673 = t307 * t499;
+    let t673 = t307 * t504;
     let t674 = t304 - p.i6zz * t9;
     let t675 = t127 * t674;
-    let t676 = p.m6 * (p.c6y * t409 - p.c6z * t406);
-    let t677 = p.m6 * (p.c6y * t440 - p.c6z * t439);
-    let t678 = p.m6 * (p.c6y * t459 - p.c6z * t458);
-    let t679 = p.m6 * (p.c6y * t488 - p.c6z * t487);
+    let t676 = p.m6 * (p.c6y * t414 - p.c6z * t411);
+    let t677 = p.m6 * (p.c6y * t445 - p.c6z * t444);
+    let t678 = p.m6 * (p.c6y * t464 - p.c6z * t463);
+    let t679 = p.m6 * (p.c6y * t493 - p.c6z * t492);
     let t680 = p.m3 * (2.0 * p.o3x * t2 * t143 + 2.0 * p.o3x * t3 * t144);
-    let t681 = p.m4 * (2.0 * t171 * t527 + 2.0 * t172 * t528);
-    let t682 = p.m5 * (2.0 * t203 * t530 + 2.0 * t207 * t531 + 2.0 * t209 * t528);
-    let t683 = p.m6 * (2.0 * t252 * t541 + 2.0 * t254 * t545 + 2.0 * t256 * t546);
+    let t681 = p.m4 * (2.0 * t171 * t532 + 2.0 * t172 * t533);
+    let t682 = p.m5 * (2.0 * t203 * t535 + 2.0 * t207 * t536 + 2.0 * t209 * t533);
+    let t683 = p.m6 * (2.0 * t252 * t546 + 2.0 * t254 * t550 + 2.0 * t256 * t551);
     let t684 = p.m4 * (2.0 * t165 * t171 + 2.0 * t170 * t172);
-    let t685 = p.m5 * (2.0 * t203 * t549 + 2.0 * t207 * t550 + 2.0 * t170 * t209);
-    let t686 = p.m6 * (2.0 * t252 * t556 + 2.0 * t254 * t558 + 2.0 * t256 * t559);
+    let t685 = p.m5 * (2.0 * t203 * t554 + 2.0 * t207 * t555 + 2.0 * t170 * t209);
+    let t686 = p.m6 * (2.0 * t252 * t561 + 2.0 * t254 * t563 + 2.0 * t256 * t564);
     let t687 = p.c5x * t7 * t209;
-    let t688 = p.m5 * (2.0 * t203 * t207 + 2.0 * t207 * t561 + 2.0 * t687);
+    let t688 = p.m5 * (2.0 * t203 * t207 + 2.0 * t207 * t566 + 2.0 * t687);
     let t689 = t6 * t222;
-    let t690 = t7 * t565;
+    let t690 = t7 * t570;
     let t691 = t7 * t224;
-    let t692 = t6 * t568;
-    let t693 = p.m6 * (2.0 * t252 * t577 + 2.0 * t254 * t579 + 2.0 * t256 * t580);
+    let t692 = t6 * t573;
+    let t693 = p.m6 * (2.0 * t252 * t582 + 2.0 * t254 * t584 + 2.0 * t256 * t585);
     let t694 = t6 * t296;
-    let t695 = t7 * t586;
+    let t695 = t7 * t590;
     let t696 = t7 * t8 * t298;
-    let t697 = t6 * t8 * t589;
+    let t697 = t6 * t8 * t593;
     let t698 = t7 * t9 * t300;
-    let t699 = t6 * t9 * t592;
-    let t700 = p.m6 * (2.0 * t252 * t595 + 2.0 * t254 * t596 + 2.0 * t256 * t597);
-    let t701 = t7 * t601;
+    let t699 = t6 * t9 * t596;
+    let t700 = p.m6 * (2.0 * t252 * t599 + 2.0 * t254 * t600 + 2.0 * t256 * t601);
+    let t701 = t7 * t605;
     let t702 = t6 * t9 * t298;
-    let t703 = t6 * t8 * t604;
+    let t703 = t6 * t8 * t608;
     let t704 = t6 * t8 * t300;
-    let t705 = t6 * t9 * t607;
+    let t705 = t6 * t9 * t611;
     let t706 = p.m4 * (t165 * t175 + t171 * t173 + t170 * t176 + t172 * t174);
     let t707 = p.m5
-        * (t210 * t549 + t203 * t616 + t211 * t550 + t207 * t617 + t170 * t212
+        * (t210 * t554 + t203 * t620 + t211 * t555 + t207 * t621 + t170 * t212
             + t174 * t209);
     let t708 = p.m6
-        * (t259 * t556 + t252 * t616 + t268 * t558 + t254 * t619 + t277 * t559
-            + t256 * t620);
+        * (t259 * t561 + t252 * t620 + t268 * t563 + t254 * t623 + t277 * t564
+            + t256 * t624);
     let t709 = p.c5x * t7 * t212;
     let t710 = p.m5
-        * (t687 + t207 * t210 + t203 * t211 + t211 * t561 + t207 * t622 + t709);
+        * (t687 + t207 * t210 + t203 * t211 + t211 * t566 + t207 * t626 + t709);
     let t711 = p.m6
-        * (t259 * t577 + t252 * t626 + t268 * t579 + t254 * t630 + t277 * t580
-            + t256 * t634);
-    let t712 = t252 * t636;
+        * (t259 * t582 + t252 * t630 + t268 * t584 + t254 * t634 + t277 * t585
+            + t256 * t638);
+    let t712 = t252 * t640;
     let t713 = p.m6
-        * (t259 * t595 + t712 + t268 * t596 + t254 * t638 + t277 * t597 + t256 * t639);
-    let t714 = p.m4 * (p.c4z * t527 - p.c4x * t528);
-    let t715 = p.m5 * (p.c5z * t6 * t530 - p.c5z * t7 * t531 + t213 * t528);
-    let t716 = p.m6 * (t278 * t541 + t279 * t545 + t280 * t546);
+        * (t259 * t599 + t712 + t268 * t600 + t254 * t642 + t277 * t601 + t256 * t643);
+    let t714 = p.m4 * (p.c4z * t532 - p.c4x * t533);
+    let t715 = p.m5 * (p.c5z * t6 * t535 - p.c5z * t7 * t536 + t213 * t533);
+    let t716 = p.m6 * (t278 * t546 + t279 * t550 + t280 * t551);
     let t717 = p.c5x * t7 * t213;
-    let t718 = p.m5 * (t687 - p.c5z * t7 * t203 - p.c5z * t7 * t561 + t717);
+    let t718 = p.m5 * (t687 - p.c5z * t7 * t203 - p.c5z * t7 * t566 + t717);
     let t719 = p.m6
-        * (t278 * t577 + t252 * t647 + t279 * t579 + t254 * t648 + t280 * t580
-            + t256 * t649);
+        * (t278 * t582 + t252 * t651 + t279 * t584 + t254 * t652 + t280 * t585
+            + t256 * t653);
     let t720 = p.m6
-        * (t712 + t278 * t595 + t279 * t596 + t254 * t651 + t280 * t597 + t256 * t652);
-    let t721 = p.m5 * p.c5x * t531;
-    let t722 = p.m6 * (t281 * t541 + t284 * t545 + t285 * t546);
-    let t723 = p.m5 * p.c5x * t550;
-    let t724 = p.m6 * (t281 * t556 + t284 * t558 + t285 * t559);
+        * (t712 + t278 * t599 + t279 * t600 + t254 * t655 + t280 * t601 + t256 * t656);
+    let t721 = p.m5 * p.c5x * t536;
+    let t722 = p.m6 * (t281 * t546 + t284 * t550 + t285 * t551);
+    let t723 = p.m5 * p.c5x * t555;
+    let t724 = p.m6 * (t281 * t561 + t284 * t563 + t285 * t564);
     let t725 = t6 * t303;
     let t726 = t7 * t8 * t305;
     let t727 = t7 * t9 * t307;
     let t728 = p.m6
-        * (t281 * t595 + t252 * t663 + t284 * t596 + t254 * t285 + t285 * t597
-            + t256 * t664);
-    let t729 = t7 * t668;
-    let t730 = t6 * t9 * t305;
-    let t731 = t6 * t8 * t671;
-    let t732 = t6 * t8 * t307;
-    let t733 = t6 * t9 * t674;
-    let t734 = p.m6 * (p.c6y * t546 - p.c6z * t545);
-    let t735 = p.m6 * (p.c6y * t559 - p.c6z * t558);
-    let t736 = p.m6 * (p.c6y * t580 - p.c6z * t579);
-    let t737 = p.m4 * (2.0 * t173 * t175 + 2.0 * t174 * t176);
-    let t738 = p.m5 * (2.0 * t210 * t616 + 2.0 * t211 * t617 + 2.0 * t174 * t212);
-    let t739 = p.m6 * (2.0 * t259 * t616 + 2.0 * t268 * t619 + 2.0 * t277 * t620);
-    let t740 = p.m5 * (2.0 * t709 + 2.0 * t210 * t211 + 2.0 * t211 * t622);
-    let t741 = p.m6 * (2.0 * t259 * t626 + 2.0 * t268 * t630 + 2.0 * t277 * t634);
-    let t742 = t259 * t636;
-    let t743 = p.m6 * (2.0 * t742 + 2.0 * t268 * t638 + 2.0 * t277 * t639);
-    let t744 = p.m5 * (t709 + t717 - p.c5z * t7 * t210 - p.c5z * t7 * t622);
-    let t745 = p.m6
-        * (t278 * t626 + t259 * t647 + t279 * t630 + t268 * t648 + t280 * t634
-            + t277 * t649);
-    let t746 = t278 * t636;
-    let t747 = p.m6
-        * (t742 + t746 + t279 * t638 + t268 * t651 + t280 * t639 + t277 * t652);
-    let t748 = p.m5 * p.c5x * t617;
-    let t749 = p.m6 * (t281 * t616 + t284 * t619 + t285 * t620);
-    let t750 = t281 * t636;
-    let t751 = p.m6
-        * (t750 + t259 * t663 + t284 * t638 + t268 * t285 + t285 * t639 + t277 * t664);
-    let t752 = p.m6 * (p.c6y * t620 - p.c6z * t619);
-    let t753 = p.m6 * (p.c6y * t634 - p.c6z * t630);
-    let t754 = p.m5 * p.c5x * t7 * t213;
-    let t755 = p.m6 * (2.0 * t278 * t647 + 2.0 * t279 * t648 + 2.0 * t280 * t649);
-    let t756 = p.m6 * (2.0 * t746 + 2.0 * t279 * t651 + 2.0 * t280 * t652);
-    let t757 = p.m6
-        * (t750 + t278 * t663 + t284 * t651 + t279 * t285 + t285 * t652 + t280 * t664);
-    let t758 = p.o6x * p.m6 * p.c6y * t7 * t8;
-    let t759 = p.o6x * p.m6 * p.c6z * t7 * t9;
-    let t760 = p.m6 * p.c6x * p.c6y * t7 * t8;
-    let t761 = p.m6 * p.c6x * p.c6z * t7 * t9;
-    let t762 = p.m6 * p.c6y * p.c6y * t6;
-    let t763 = p.m6 * p.c6z * p.c6z * t6;
-    let t764 = p.m6 * p.c6y * p.c6z * t9 * t9;
-    let t765 = p.m6 * p.c6y * p.c6z * t8 * t8;
-    let t766 = p.m6 * p.c6y * p.c6y * t8 * t9;
-    let t767 = p.m6 * p.c6z * p.c6z * t8 * t9;
-    let t768 = p.i6yy * t8 * t9;
-    let t769 = p.i6yz * t9 * t9;
-    let t770 = p.i6yz * t8 * t8;
-    let t771 = p.i6zz * t8 * t9;
-    let t772 = t323 - 0.5 * t324 - 0.5 * t325 - 0.5 * t326 + 0.5 * t327 + 0.5 * t335
-        + 0.5 * t337 + 0.5 * t338 + 0.5 * t339 + 0.5 * t340 + 0.5 * t351 + 0.5 * t352
-        + 0.5 * t353 + 0.5 * t354 + 0.5 * t355 + 0.5 * t378 + 0.5 * t379 + 0.5 * t380
-        + 0.5 * t381 + 0.5 * t382 + 0.5 * t383 + 0.5 * t387 + 0.5 * t410 + 0.5 * t411
-        + 0.5 * t415 + 0.5 * t416 + 0.5 * t417 + 0.5 * t418 + 0.5 * t419;
-    let t773 = 0.5 * t337 + 0.5 * t338 + 0.5 * t339 + 0.5 * t340 + 0.5 * t352
-        + 0.5 * t353 + 0.5 * t354 + 0.5 * t355 + 0.5 * t379 + 0.5 * t380 + 0.5 * t381
-        + 0.5 * t382 + 0.5 * t383 + 0.5 * t387 + 0.5 * t411 + 0.5 * t415 + 0.5 * t416
-        + 0.5 * t417 + 0.5 * t418 + 0.5 * t419 + 0.5 * t420 + 0.5 * t423 + 0.5 * t432
-        + 0.5 * t441;
-    let t774 = 0.5 * t352 + 0.5 * t353 + 0.5 * t354 + 0.5 * t355 + 0.5 * t379
-        + 0.5 * t380 + 0.5 * t381 + 0.5 * t382 + 0.5 * t383 + 0.5 * t387 + 0.5 * t411
-        + 0.5 * t415 + 0.5 * t416 + 0.5 * t417 + 0.5 * t418 + 0.5 * t419 + 0.5 * t442
-        + 0.5 * t451 + 0.5 * t460;
-    let t775 = 0.5 * t466 + 0.5 * t467 + 0.5 * t468 + 0.5 * t469 + 0.5 * t470
-        + 0.5 * t473 + 0.5 * t489 + 0.5 * t490 + 0.5 * t494 + 0.5 * t495 + 0.5 * t496
-        + 0.5 * t497 + 0.5 * t498;
-    let t776 = 0.5 * t504 + 0.5 * t507 + 0.5 * t508 + 0.5 * t509 + 0.5 * t510
-        + 0.5 * t511;
-    let t777 = dq2 * t772 + dq3 * t773 + dq4 * t774 + dq5 * t775 + dq6 * t776;
-    let t778 = t512 + t513 + t516 + t517 + t520 + t521 + t522 + t523 + t524 + t525
-        + 0.5 * t526 + 0.5 * t529 + 0.5 * t532 + 0.5 * t547 + 0.5 * t609 + 0.5 * t612
-        + 0.5 * t613 + 0.5 * t614;
-    let t779 = t516 + t517 + t520 + t521 + t522 + t523 + t524 + t525 + 0.5 * t548
-        + 0.5 * t551 + 0.5 * t560 + 0.5 * t641 + 0.5 * t642 + 0.5 * t643;
-    let t780 = 0.5 * t384 + 0.5 * t385 + 0.5 * t386 + 0.5 * t563 + 0.5 * t564
-        + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t572 + 0.5 * t581 + 0.5 * t582
-        + 0.5 * t587 + 0.5 * t588 + 0.5 * t590 + 0.5 * t591 + 0.5 * t593 + 0.5 * t654
-        + 0.5 * t655 + 0.5 * t656 + 0.5 * t657 + 0.5 * t658;
-    let t781 = 0.5 * t412 + 0.5 * t413 + 0.5 * t414 + 0.5 * t598 + 0.5 * t602
-        + 0.5 * t603 + 0.5 * t605 + 0.5 * t606 + 0.5 * t608 + 0.5 * t676;
-    let t782 = dq1 * t772
-        + dq2
-            * (p.m2 * (p.c2y * p.c2z * t1 + p.c2x * p.c2y * t0) - p.i2xy * t0
-                - p.i2yz * t1 + t512 + t513 + p.m3 * (t514 + t515) + t516 + t517
-                + p.m4 * (t518 + t519) + p.m5 * (t203 * t367 + t207 * t374 + t209 * t377)
-                + t520 + t521 + t522 + p.m6 * (t252 * t400 + t254 * t406 + t256 * t409)
-                + t523 + t524 + t525) + dq3 * t778 + dq4 * t779 + dq5 * t780
-        + dq6 * t781;
-    let t783 = t516 + t517 + t520 + t521 + t522 + t523 + t524 + t525 + 0.5 * t615
-        + 0.5 * t618 + 0.5 * t621 + 0.5 * t641 + 0.5 * t644 + 0.5 * t645;
-    let t784 = 0.5 * t384 + 0.5 * t385 + 0.5 * t386 + 0.5 * t564 + 0.5 * t566
-        + 0.5 * t567 + 0.5 * t569 + 0.5 * t572 + 0.5 * t582 + 0.5 * t587 + 0.5 * t588
-        + 0.5 * t590 + 0.5 * t591 + 0.5 * t593 + 0.5 * t623 + 0.5 * t635 + 0.5 * t656
-        + 0.5 * t657 + 0.5 * t658 + 0.5 * t659 + 0.5 * t660;
-    let t785 = 0.5 * t412 + 0.5 * t413 + 0.5 * t414 + 0.5 * t602 + 0.5 * t603
-        + 0.5 * t605 + 0.5 * t606 + 0.5 * t608 + 0.5 * t640 + 0.5 * t677;
-    let t786 = dq1 * t773 + dq2 * t778
-        + dq3
-            * (t512 + t513 + t516 + t517 + t520 + t521 + t522 + t523 + t524 + t525 + t609
-                + t612 + p.m5 * (t210 * t428 + t211 * t430 + t212 * t431)
-                + p.m6 * (t259 * t437 + t268 * t439 + t277 * t440)) + dq4 * t783
-        + dq5 * t784 + dq6 * t785;
-    let t787 = 0.5 * t384 + 0.5 * t385 + 0.5 * t386 + 0.5 * t564 + 0.5 * t566
-        + 0.5 * t567 + 0.5 * t569 + 0.5 * t572 + 0.5 * t582 + 0.5 * t587 + 0.5 * t588
-        + 0.5 * t590 + 0.5 * t591 + 0.5 * t593 + 0.5 * t646 + 0.5 * t650 + 0.5 * t656
-        + 0.5 * t657 + 0.5 * t658 + 0.5 * t661 + 0.5 * t662;
-    let t788 = 0.5 * t412 + 0.5 * t413 + 0.5 * t414 + 0.5 * t602 + 0.5 * t603
-        + 0.5 * t605 + 0.5 * t606 + 0.5 * t608 + 0.5 * t653 + 0.5 * t678;
-    let t789 = dq1 * t774 + dq2 * t779 + dq3 * t783
-        + dq4
-            * (t516 + t517 + t520 + t521 + t522 + t523 + t524 + t525 + t641
-                + p.m5 * (p.c5z * t6 * t447 - p.c5z * t7 * t449 + t213 * t450)
-                + p.m6 * (t278 * t456 + t279 * t458 + t280 * t459)) + dq5 * t787
-        + dq6 * t788;
-    let t790 = 0.5 * t491 + 0.5 * t492 + 0.5 * t493 + 0.5 * t665 + 0.5 * t669
+        * (t281 * t599 + t252 * t319 + t284 * t600 + t254 * t285 + t285 * t601
+            + t256 * t667);
+    let t729 = t6 * t9 * t305;
+    let t730 = t6 * t8 * t671;
+    let t731 = t6 * t8 * t307;
+    let t732 = t6 * t9 * t674;
+    let t733 = p.m6 * (p.c6y * t551 - p.c6z * t550);
+    let t734 = p.m6 * (p.c6y * t564 - p.c6z * t563);
+    let t735 = p.m6 * (p.c6y * t585 - p.c6z * t584);
+    let t736 = p.m4 * (2.0 * t173 * t175 + 2.0 * t174 * t176);
+    let t737 = p.m5 * (2.0 * t210 * t620 + 2.0 * t211 * t621 + 2.0 * t174 * t212);
+    let t738 = p.m6 * (2.0 * t259 * t620 + 2.0 * t268 * t623 + 2.0 * t277 * t624);
+    let t739 = p.m5 * (2.0 * t709 + 2.0 * t210 * t211 + 2.0 * t211 * t626);
+    let t740 = p.m6 * (2.0 * t259 * t630 + 2.0 * t268 * t634 + 2.0 * t277 * t638);
+    let t741 = t259 * t640;
+    let t742 = p.m6 * (2.0 * t741 + 2.0 * t268 * t642 + 2.0 * t277 * t643);
+    let t743 = p.m5 * (t709 + t717 - p.c5z * t7 * t210 - p.c5z * t7 * t626);
+    let t744 = p.m6
+        * (t278 * t630 + t259 * t651 + t279 * t634 + t268 * t652 + t280 * t638
+            + t277 * t653);
+    let t745 = t278 * t640;
+    let t746 = p.m6
+        * (t741 + t745 + t279 * t642 + t268 * t655 + t280 * t643 + t277 * t656);
+    let t747 = p.m5 * p.c5x * t621;
+    let t748 = p.m6 * (t281 * t620 + t284 * t623 + t285 * t624);
+    let t749 = t281 * t640;
+    let t750 = p.m6
+        * (t749 + t259 * t319 + t284 * t642 + t268 * t285 + t285 * t643 + t277 * t667);
+    let t751 = p.m6 * (p.c6y * t624 - p.c6z * t623);
+    let t752 = p.m6 * (p.c6y * t638 - p.c6z * t634);
+    let t753 = p.m5 * p.c5x * t7 * t213;
+    let t754 = p.m6 * (2.0 * t278 * t651 + 2.0 * t279 * t652 + 2.0 * t280 * t653);
+    let t755 = p.m6 * (2.0 * t745 + 2.0 * t279 * t655 + 2.0 * t280 * t656);
+    let t756 = p.m6
+        * (t749 + t278 * t319 + t284 * t655 + t279 * t285 + t285 * t656 + t280 * t667);
+    let t757 = p.o6x * p.m6 * p.c6y * t7 * t8;
+    let t758 = p.o6x * p.m6 * p.c6z * t7 * t9;
+    let t759 = p.m6 * p.c6x * p.c6y * t7 * t8;
+    let t760 = p.m6 * p.c6x * p.c6z * t7 * t9;
+    let t761 = p.m6 * p.c6y * p.c6y * t6;
+    let t762 = p.m6 * p.c6z * p.c6z * t6;
+    let t763 = t8 * t327;
+    let t764 = t9 * (t8 * t322 - 2.0 * t9 * t323);
+    let t765 = t328 - 0.5 * t329 - 0.5 * t330 - 0.5 * t331 + 0.5 * t332 + 0.5 * t340
+        + 0.5 * t342 + 0.5 * t343 + 0.5 * t344 + 0.5 * t345 + 0.5 * t356 + 0.5 * t357
+        + 0.5 * t358 + 0.5 * t359 + 0.5 * t360 + 0.5 * t383 + 0.5 * t384 + 0.5 * t385
+        + 0.5 * t386 + 0.5 * t387 + 0.5 * t388 + 0.5 * t392 + 0.5 * t415 + 0.5 * t416
+        + 0.5 * t420 + 0.5 * t421 + 0.5 * t422 + 0.5 * t423 + 0.5 * t424;
+    let t766 = 0.5 * t342 + 0.5 * t343 + 0.5 * t344 + 0.5 * t345 + 0.5 * t357
+        + 0.5 * t358 + 0.5 * t359 + 0.5 * t360 + 0.5 * t384 + 0.5 * t385 + 0.5 * t386
+        + 0.5 * t387 + 0.5 * t388 + 0.5 * t392 + 0.5 * t416 + 0.5 * t420 + 0.5 * t421
+        + 0.5 * t422 + 0.5 * t423 + 0.5 * t424 + 0.5 * t425 + 0.5 * t428 + 0.5 * t437
+        + 0.5 * t446;
+    let t767 = 0.5 * t357 + 0.5 * t358 + 0.5 * t359 + 0.5 * t360 + 0.5 * t384
+        + 0.5 * t385 + 0.5 * t386 + 0.5 * t387 + 0.5 * t388 + 0.5 * t392 + 0.5 * t416
+        + 0.5 * t420 + 0.5 * t421 + 0.5 * t422 + 0.5 * t423 + 0.5 * t424 + 0.5 * t447
+        + 0.5 * t456 + 0.5 * t465;
+    let t768 = 0.5 * t471 + 0.5 * t472 + 0.5 * t473 + 0.5 * t474 + 0.5 * t475
+        + 0.5 * t478 + 0.5 * t494 + 0.5 * t495 + 0.5 * t499 + 0.5 * t500 + 0.5 * t501
+        + 0.5 * t502 + 0.5 * t503;
+    let t769 = 0.5 * t509 + 0.5 * t512 + 0.5 * t513 + 0.5 * t514 + 0.5 * t515
+        + 0.5 * t516;
+    let t770 = t517 + t518 + t521 + t522 + t525 + t526 + t527 + t528 + t529 + t530
+        + 0.5 * t531 + 0.5 * t534 + 0.5 * t537 + 0.5 * t552 + 0.5 * t613 + 0.5 * t616
+        + 0.5 * t617 + 0.5 * t618;
+    let t771 = t521 + t522 + t525 + t526 + t527 + t528 + t529 + t530 + 0.5 * t553
+        + 0.5 * t556 + 0.5 * t565 + 0.5 * t645 + 0.5 * t646 + 0.5 * t647;
+    let t772 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 + 0.5 * t568 + 0.5 * t569
+        + 0.5 * t571 + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t586 + 0.5 * t587
+        + 0.5 * t591 + 0.5 * t592 + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 + 0.5 * t658
+        + 0.5 * t659 + 0.5 * t660 + 0.5 * t661 + 0.5 * t662;
+    let t773 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 + 0.5 * t602 + 0.5 * t606
+        + 0.5 * t607 + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t676;
+    let t774 = t521 + t522 + t525 + t526 + t527 + t528 + t529 + t530 + 0.5 * t619
+        + 0.5 * t622 + 0.5 * t625 + 0.5 * t645 + 0.5 * t648 + 0.5 * t649;
+    let t775 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 + 0.5 * t569 + 0.5 * t571
+        + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t587 + 0.5 * t591 + 0.5 * t592
+        + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 + 0.5 * t627 + 0.5 * t639 + 0.5 * t660
+        + 0.5 * t661 + 0.5 * t662 + 0.5 * t663 + 0.5 * t664;
+    let t776 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 + 0.5 * t606 + 0.5 * t607
+        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t644 + 0.5 * t677;
+    let t777 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 + 0.5 * t569 + 0.5 * t571
+        + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t587 + 0.5 * t591 + 0.5 * t592
+        + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 + 0.5 * t650 + 0.5 * t654 + 0.5 * t660
+        + 0.5 * t661 + 0.5 * t662 + 0.5 * t665 + 0.5 * t666;
+    let t778 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 + 0.5 * t606 + 0.5 * t607
+        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t657 + 0.5 * t678;
+    let t779 = 0.5 * t496 + 0.5 * t497 + 0.5 * t498 + 0.5 * t668 + 0.5 * t669
         + 0.5 * t670 + 0.5 * t672 + 0.5 * t673 + 0.5 * t675 + 0.5 * t679;
-    let t791 = dq1 * t775 + dq2 * t780 + dq3 * t784 + dq4 * t787
-        + dq5
-            * (t471 + t472 + p.m5 * p.c5x * t464
-                + p.m6 * (t281 * t484 + t284 * t487 + t285 * t488) + t67 * t303
-                + t305 * t474 + t307 * t478) + dq6 * t790;
-    let t792 = dq1 * t776 + dq2 * t781 + dq3 * t785 + dq4 * t788 + dq5 * t790
-        + dq6 * (t505 + t506 + p.m6 * (p.c6y * t503 - p.c6z * t502));
-    let t793 = 0.5 * t526 + 0.5 * t529 + 0.5 * t532 + 0.5 * t547 - 0.5 * t609
-        - 0.5 * t612 - 0.5 * t613 - 0.5 * t614;
-    let t794 = 0.5 * t548 + 0.5 * t551 + 0.5 * t560 - 0.5 * t641 - 0.5 * t642
-        - 0.5 * t643;
-    let t795 = 0.5 * t563 - 0.5 * t384 - 0.5 * t385 - 0.5 * t386 + 0.5 * t564
-        + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t572 + 0.5 * t581 + 0.5 * t582
-        + 0.5 * t587 + 0.5 * t588 + 0.5 * t590 + 0.5 * t591 + 0.5 * t593 - 0.5 * t654
-        - 0.5 * t655 - 0.5 * t656 - 0.5 * t657 - 0.5 * t658;
-    let t796 = 0.5 * t598 - 0.5 * t412 - 0.5 * t413 - 0.5 * t414 + 0.5 * t602
-        + 0.5 * t603 + 0.5 * t605 + 0.5 * t606 + 0.5 * t608 - 0.5 * t676;
-    let t797 = dq1
-        * (0.5 * t324 - t323 + 0.5 * t325 + 0.5 * t326 - 0.5 * t327 - 0.5 * t335
-            - 0.5 * t337 - 0.5 * t338 - 0.5 * t339 - 0.5 * t340 - 0.5 * t351 - 0.5 * t352
-            - 0.5 * t353 - 0.5 * t354 - 0.5 * t355 - 0.5 * t378 - 0.5 * t379 - 0.5 * t380
-            - 0.5 * t381 - 0.5 * t382 - 0.5 * t383 - 0.5 * t387 - 0.5 * t410 - 0.5 * t411
-            - 0.5 * t415 - 0.5 * t416 - 0.5 * t417 - 0.5 * t418 - 0.5 * t419)
-        + dq3 * t793 + dq4 * t794 + dq5 * t795 + dq6 * t796;
-    let t798 = 0.5 * t680 + 0.5 * t681 + 0.5 * t682 + 0.5 * t683;
-    let t799 = 0.5 * t684 + 0.5 * t685 + 0.5 * t686;
-    let t800 = 0.5 * t688 + 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692
+    let t780 = 0.5 * t531 + 0.5 * t534 + 0.5 * t537 + 0.5 * t552 - 0.5 * t613
+        - 0.5 * t616 - 0.5 * t617 - 0.5 * t618;
+    let t781 = 0.5 * t553 + 0.5 * t556 + 0.5 * t565 - 0.5 * t645 - 0.5 * t646
+        - 0.5 * t647;
+    let t782 = 0.5 * t568 - 0.5 * t389 - 0.5 * t390 - 0.5 * t391 + 0.5 * t569
+        + 0.5 * t571 + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t586 + 0.5 * t587
+        + 0.5 * t591 + 0.5 * t592 + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 - 0.5 * t658
+        - 0.5 * t659 - 0.5 * t660 - 0.5 * t661 - 0.5 * t662;
+    let t783 = 0.5 * t602 - 0.5 * t417 - 0.5 * t418 - 0.5 * t419 + 0.5 * t606
+        + 0.5 * t607 + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 - 0.5 * t676;
+    let t784 = 0.5 * t680 + 0.5 * t681 + 0.5 * t682 + 0.5 * t683;
+    let t785 = 0.5 * t684 + 0.5 * t685 + 0.5 * t686;
+    let t786 = 0.5 * t688 + 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692
         + 0.5 * t693 + 0.5 * t694 + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698
         - 0.5 * t699;
-    let t801 = 0.5 * t700 + 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704
+    let t787 = 0.5 * t700 + 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704
         - 0.5 * t705;
-    let t802 = dq3 * t798 + dq4 * t799 + dq5 * t800 + dq6 * t801;
-    let t803 = 0.5 * t706 + 0.5 * t707 + 0.5 * t708 + 0.5 * t714 + 0.5 * t715
+    let t788 = 0.5 * t706 + 0.5 * t707 + 0.5 * t708 + 0.5 * t714 + 0.5 * t715
         + 0.5 * t716;
-    let t804 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
+    let t789 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
         + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t710
         + 0.5 * t711 + 0.5 * t721 + 0.5 * t722;
-    let t805 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t713 + 0.5 * t734;
-    let t806 = dq1 * t793 + dq2 * t798
-        + dq3
-            * (p.m3 * (p.o3x * p.c3z * t2 - p.o3x * p.c3x * t3)
-                + p.m4 * (t175 * t527 + t176 * t528)
-                + p.m5 * (t210 * t530 + t211 * t531 + t212 * t528)
-                + p.m6 * (t259 * t541 + t268 * t545 + t277 * t546)) + dq4 * t803
-        + dq5 * t804 + dq6 * t805;
-    let t807 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
+    let t790 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
+        + 0.5 * t713 + 0.5 * t733;
+    let t791 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
         + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t718
         + 0.5 * t719 + 0.5 * t723 + 0.5 * t724;
-    let t808 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t720 + 0.5 * t735;
-    let t809 = dq1 * t794 + dq2 * t799 + dq3 * t803
-        + dq4
-            * (p.m4 * (p.c4z * t165 - p.c4x * t170)
-                + p.m5 * (p.c5z * t6 * t549 - p.c5z * t7 * t550 + t170 * t213)
-                + p.m6 * (t278 * t556 + t279 * t558 + t280 * t559)) + dq5 * t807
-        + dq6 * t808;
-    let t810 = 0.5 * t583 - 0.5 * t584 + 0.5 * t585 + 0.5 * t728 + 0.5 * t729
-        - 0.5 * t730 + 0.5 * t731 - 0.5 * t732 - 0.5 * t733 + 0.5 * t736;
-    let t811 = dq1 * t795 + dq2 * t800 + dq3 * t804 + dq4 * t807
-        + dq5
-            * (t570 - t571 + p.m5 * p.c5x * t561
-                + p.m6 * (t281 * t577 + t284 * t579 + t285 * t580) + t725 - t726 + t727)
-        + dq6 * t810;
-    let t812 = dq1 * t796 + dq2 * t801 + dq3 * t805 + dq4 * t808 + dq5 * t810
-        + dq6 * (p.m6 * (p.c6y * t597 - p.c6z * t596) - t599 - t600);
-    let t813 = 0.5 * t609 - 0.5 * t526 - 0.5 * t529 - 0.5 * t532 - 0.5 * t547
-        + 0.5 * t612 + 0.5 * t613 + 0.5 * t614;
-    let t814 = 0.5 * t615 + 0.5 * t618 + 0.5 * t621 - 0.5 * t641 - 0.5 * t644
-        - 0.5 * t645;
-    let t815 = 0.5 * t564 - 0.5 * t384 - 0.5 * t385 - 0.5 * t386 + 0.5 * t566
-        + 0.5 * t567 + 0.5 * t569 + 0.5 * t572 + 0.5 * t582 + 0.5 * t587 + 0.5 * t588
-        + 0.5 * t590 + 0.5 * t591 + 0.5 * t593 + 0.5 * t623 + 0.5 * t635 - 0.5 * t656
-        - 0.5 * t657 - 0.5 * t658 - 0.5 * t659 - 0.5 * t660;
-    let t816 = 0.5 * t602 - 0.5 * t412 - 0.5 * t413 - 0.5 * t414 + 0.5 * t603
-        + 0.5 * t605 + 0.5 * t606 + 0.5 * t608 + 0.5 * t640 - 0.5 * t677;
-    let t817 = dq1
-        * (-0.5 * t337 - 0.5 * t338 - 0.5 * t339 - 0.5 * t340 - 0.5 * t352 - 0.5 * t353
-            - 0.5 * t354 - 0.5 * t355 - 0.5 * t379 - 0.5 * t380 - 0.5 * t381 - 0.5 * t382
-            - 0.5 * t383 - 0.5 * t387 - 0.5 * t411 - 0.5 * t415 - 0.5 * t416 - 0.5 * t417
-            - 0.5 * t418 - 0.5 * t419 - 0.5 * t420 - 0.5 * t423 - 0.5 * t432
-            - 0.5 * t441) + dq2 * t813 + dq4 * t814 + dq5 * t815 + dq6 * t816;
-    let t818 = 0.5 * t706 + 0.5 * t707 + 0.5 * t708 - 0.5 * t714 - 0.5 * t715
+    let t792 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
+        + 0.5 * t720 + 0.5 * t734;
+    let t793 = 0.5 * t325 + 0.5 * t326 - 0.5 * t588 + 0.5 * t589 + 0.5 * t728
+        - 0.5 * t729 + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 + 0.5 * t735;
+    let t794 = 0.5 * t613 - 0.5 * t531 - 0.5 * t534 - 0.5 * t537 - 0.5 * t552
+        + 0.5 * t616 + 0.5 * t617 + 0.5 * t618;
+    let t795 = 0.5 * t619 + 0.5 * t622 + 0.5 * t625 - 0.5 * t645 - 0.5 * t648
+        - 0.5 * t649;
+    let t796 = 0.5 * t569 - 0.5 * t389 - 0.5 * t390 - 0.5 * t391 + 0.5 * t571
+        + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t587 + 0.5 * t591 + 0.5 * t592
+        + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 + 0.5 * t627 + 0.5 * t639 - 0.5 * t660
+        - 0.5 * t661 - 0.5 * t662 - 0.5 * t663 - 0.5 * t664;
+    let t797 = 0.5 * t606 - 0.5 * t417 - 0.5 * t418 - 0.5 * t419 + 0.5 * t607
+        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t644 - 0.5 * t677;
+    let t798 = 0.5 * t706 + 0.5 * t707 + 0.5 * t708 - 0.5 * t714 - 0.5 * t715
         - 0.5 * t716;
-    let t819 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
+    let t799 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
         + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t710
         + 0.5 * t711 - 0.5 * t721 - 0.5 * t722;
-    let t820 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t713 - 0.5 * t734;
-    let t821 = dq1 * t813 + dq2 * (-0.5 * t680 - 0.5 * t681 - 0.5 * t682 - 0.5 * t683)
-        + dq4 * t818 + dq5 * t819 + dq6 * t820;
-    let t822 = 0.5 * t737 + 0.5 * t738 + 0.5 * t739;
-    let t823 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t740
-        + 0.5 * t741;
-    let t824 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t743;
-    let t825 = dq4 * t822 + dq5 * t823 + dq6 * t824;
-    let t826 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t744
-        + 0.5 * t745 + 0.5 * t748 + 0.5 * t749;
-    let t827 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t747 + 0.5 * t752;
-    let t828 = dq1 * t814 + dq2 * t818 + dq3 * t822
-        + dq4
-            * (p.m4 * (p.c4z * t173 - p.c4x * t174)
-                + p.m5 * (p.c5z * t6 * t616 - p.c5z * t7 * t617 + t174 * t213)
-                + p.m6 * (t278 * t616 + t279 * t619 + t280 * t620)) + dq5 * t826
-        + dq6 * t827;
-    let t829 = 0.5 * t583 - 0.5 * t584 + 0.5 * t585 + 0.5 * t729 - 0.5 * t730
-        + 0.5 * t731 - 0.5 * t732 - 0.5 * t733 + 0.5 * t751 + 0.5 * t753;
-    let t830 = dq1 * t815 + dq2 * t819 + dq3 * t823 + dq4 * t826
-        + dq5
-            * (t570 - t571 + t725 - t726 + t727 + p.m5 * p.c5x * t622
-                + p.m6 * (t281 * t626 + t284 * t630 + t285 * t634)) + dq6 * t829;
-    let t831 = dq1 * t816 + dq2 * t820 + dq3 * t824 + dq4 * t827 + dq5 * t829
-        + dq6 * (p.m6 * (p.c6y * t639 - p.c6z * t638) - t599 - t600);
-    let t832 = 0.5 * t641 - 0.5 * t548 - 0.5 * t551 - 0.5 * t560 + 0.5 * t642
-        + 0.5 * t643;
-    let t833 = 0.5 * t641 - 0.5 * t615 - 0.5 * t618 - 0.5 * t621 + 0.5 * t644
-        + 0.5 * t645;
-    let t834 = 0.5 * t564 - 0.5 * t384 - 0.5 * t385 - 0.5 * t386 + 0.5 * t566
-        + 0.5 * t567 + 0.5 * t569 + 0.5 * t572 + 0.5 * t582 + 0.5 * t587 + 0.5 * t588
-        + 0.5 * t590 + 0.5 * t591 + 0.5 * t593 + 0.5 * t646 + 0.5 * t650 - 0.5 * t656
-        - 0.5 * t657 - 0.5 * t658 - 0.5 * t661 - 0.5 * t662;
-    let t835 = 0.5 * t602 - 0.5 * t412 - 0.5 * t413 - 0.5 * t414 + 0.5 * t603
-        + 0.5 * t605 + 0.5 * t606 + 0.5 * t608 + 0.5 * t653 - 0.5 * t678;
-    let t836 = dq1
-        * (-0.5 * t352 - 0.5 * t353 - 0.5 * t354 - 0.5 * t355 - 0.5 * t379 - 0.5 * t380
-            - 0.5 * t381 - 0.5 * t382 - 0.5 * t383 - 0.5 * t387 - 0.5 * t411 - 0.5 * t415
-            - 0.5 * t416 - 0.5 * t417 - 0.5 * t418 - 0.5 * t419 - 0.5 * t442 - 0.5 * t451
-            - 0.5 * t460) + dq2 * t832 + dq3 * t833 + dq5 * t834 + dq6 * t835;
-    let t837 = 0.5 * t714 - 0.5 * t706 - 0.5 * t707 - 0.5 * t708 + 0.5 * t715
+    let t800 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
+        + 0.5 * t713 - 0.5 * t733;
+    let t801 = 0.5 * t736 + 0.5 * t737 + 0.5 * t738;
+    let t802 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
+        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t739
+        + 0.5 * t740;
+    let t803 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
+        + 0.5 * t742;
+    let t804 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
+        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t743
+        + 0.5 * t744 + 0.5 * t747 + 0.5 * t748;
+    let t805 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
+        + 0.5 * t746 + 0.5 * t751;
+    let t806 = 0.5 * t325 + 0.5 * t326 - 0.5 * t588 + 0.5 * t589 - 0.5 * t729
+        + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 + 0.5 * t750 + 0.5 * t752;
+    let t807 = 0.5 * t645 - 0.5 * t553 - 0.5 * t556 - 0.5 * t565 + 0.5 * t646
+        + 0.5 * t647;
+    let t808 = 0.5 * t645 - 0.5 * t619 - 0.5 * t622 - 0.5 * t625 + 0.5 * t648
+        + 0.5 * t649;
+    let t809 = 0.5 * t569 - 0.5 * t389 - 0.5 * t390 - 0.5 * t391 + 0.5 * t571
+        + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t587 + 0.5 * t591 + 0.5 * t592
+        + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 + 0.5 * t650 + 0.5 * t654 - 0.5 * t660
+        - 0.5 * t661 - 0.5 * t662 - 0.5 * t665 - 0.5 * t666;
+    let t810 = 0.5 * t606 - 0.5 * t417 - 0.5 * t418 - 0.5 * t419 + 0.5 * t607
+        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t657 - 0.5 * t678;
+    let t811 = 0.5 * t714 - 0.5 * t706 - 0.5 * t707 - 0.5 * t708 + 0.5 * t715
         + 0.5 * t716;
-    let t838 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
+    let t812 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
         + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t718
         + 0.5 * t719 - 0.5 * t723 - 0.5 * t724;
-    let t839 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t720 - 0.5 * t735;
-    let t840 = dq1 * t832 + dq2 * (-0.5 * t684 - 0.5 * t685 - 0.5 * t686) + dq3 * t837
-        + dq5 * t838 + dq6 * t839;
-    let t841 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t744
-        + 0.5 * t745 - 0.5 * t748 - 0.5 * t749;
-    let t842 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t747 - 0.5 * t752;
-    let t843 = dq1 * t833 + dq2 * t837 + dq3 * (-0.5 * t737 - 0.5 * t738 - 0.5 * t739)
-        + dq5 * t841 + dq6 * t842;
-    let t844 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + t754
+    let t813 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
+        + 0.5 * t720 - 0.5 * t734;
+    let t814 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
+        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t743
+        + 0.5 * t744 - 0.5 * t747 - 0.5 * t748;
+    let t815 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
+        + 0.5 * t746 - 0.5 * t751;
+    let t816 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
+        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + t753
+        + 0.5 * t754;
+    let t817 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
         + 0.5 * t755;
-    let t845 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t756;
-    let t846 = dq5 * t844 + dq6 * t845;
-    let t847 = 0.5 * t583 - 0.5 * t584 + 0.5 * t585 + 0.5 * t729 - 0.5 * t730
-        + 0.5 * t731 - 0.5 * t732 - 0.5 * t733 + 0.5 * t757 + 0.5 * t758 - 0.5 * t759
-        + 0.5 * t760 - 0.5 * t761 + 0.5 * t762 + 0.5 * t763;
-    let t848 = dq1 * t834 + dq2 * t838 + dq3 * t841 + dq4 * t844
-        + dq5
-            * (t570 - t571 + t725 - t726 + t727 - p.m5 * p.c5x * p.c5z * t6
-                + p.m6 * (t281 * t647 + t284 * t648 + t285 * t649)) + dq6 * t847;
-    let t849 = dq1 * t835 + dq2 * t839 + dq3 * t842 + dq4 * t845 + dq5 * t847
-        + dq6
-            * (p.o5x * p.m6 * p.c6y * t9 - t599 - t600 + p.o5x * p.m6 * p.c6z * t8
-                + p.o6x * p.m6 * p.c6y * t6 * t9 + p.o6x * p.m6 * p.c6z * t6 * t8
-                + p.m6 * p.c6x * p.c6y * t6 * t9 + p.m6 * p.c6x * p.c6z * t6 * t8);
-    let t850 = 0.5 * t384 + 0.5 * t385 + 0.5 * t386 - 0.5 * t563 - 0.5 * t564
-        - 0.5 * t566 - 0.5 * t567 - 0.5 * t569 - 0.5 * t572 - 0.5 * t581 - 0.5 * t582
-        - 0.5 * t587 - 0.5 * t588 - 0.5 * t590 - 0.5 * t591 - 0.5 * t593 + 0.5 * t654
-        + 0.5 * t655 + 0.5 * t656 + 0.5 * t657 + 0.5 * t658;
-    let t851 = 0.5 * t384 + 0.5 * t385 + 0.5 * t386 - 0.5 * t564 - 0.5 * t566
-        - 0.5 * t567 - 0.5 * t569 - 0.5 * t572 - 0.5 * t582 - 0.5 * t587 - 0.5 * t588
-        - 0.5 * t590 - 0.5 * t591 - 0.5 * t593 - 0.5 * t623 - 0.5 * t635 + 0.5 * t656
-        + 0.5 * t657 + 0.5 * t658 + 0.5 * t659 + 0.5 * t660;
-    let t852 = 0.5 * t384 + 0.5 * t385 + 0.5 * t386 - 0.5 * t564 - 0.5 * t566
-        - 0.5 * t567 - 0.5 * t569 - 0.5 * t572 - 0.5 * t582 - 0.5 * t587 - 0.5 * t588
-        - 0.5 * t590 - 0.5 * t591 - 0.5 * t593 - 0.5 * t646 - 0.5 * t650 + 0.5 * t656
-        + 0.5 * t657 + 0.5 * t658 + 0.5 * t661 + 0.5 * t662;
-    let t853 = 0.5 * t665 - 0.5 * t491 - 0.5 * t492 - 0.5 * t493 + 0.5 * t669
+    let t818 = 0.5 * t325 + 0.5 * t326 - 0.5 * t588 + 0.5 * t589 - 0.5 * t729
+        + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 + 0.5 * t756 + 0.5 * t757 - 0.5 * t758
+        + 0.5 * t759 - 0.5 * t760 + 0.5 * t761 + 0.5 * t762;
+    let t819 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 - 0.5 * t568 - 0.5 * t569
+        - 0.5 * t571 - 0.5 * t572 - 0.5 * t574 - 0.5 * t577 - 0.5 * t586 - 0.5 * t587
+        - 0.5 * t591 - 0.5 * t592 - 0.5 * t594 - 0.5 * t595 - 0.5 * t597 + 0.5 * t658
+        + 0.5 * t659 + 0.5 * t660 + 0.5 * t661 + 0.5 * t662;
+    let t820 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 - 0.5 * t569 - 0.5 * t571
+        - 0.5 * t572 - 0.5 * t574 - 0.5 * t577 - 0.5 * t587 - 0.5 * t591 - 0.5 * t592
+        - 0.5 * t594 - 0.5 * t595 - 0.5 * t597 - 0.5 * t627 - 0.5 * t639 + 0.5 * t660
+        + 0.5 * t661 + 0.5 * t662 + 0.5 * t663 + 0.5 * t664;
+    let t821 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 - 0.5 * t569 - 0.5 * t571
+        - 0.5 * t572 - 0.5 * t574 - 0.5 * t577 - 0.5 * t587 - 0.5 * t591 - 0.5 * t592
+        - 0.5 * t594 - 0.5 * t595 - 0.5 * t597 - 0.5 * t650 - 0.5 * t654 + 0.5 * t660
+        + 0.5 * t661 + 0.5 * t662 + 0.5 * t665 + 0.5 * t666;
+    let t822 = 0.5 * t668 - 0.5 * t496 - 0.5 * t497 - 0.5 * t498 + 0.5 * t669
         + 0.5 * t670 + 0.5 * t672 + 0.5 * t673 + 0.5 * t675 - 0.5 * t679;
-    let t854 = dq1
-        * (-0.5 * t466 - 0.5 * t467 - 0.5 * t468 - 0.5 * t469 - 0.5 * t470 - 0.5 * t473
-            - 0.5 * t489 - 0.5 * t490 - 0.5 * t494 - 0.5 * t495 - 0.5 * t496 - 0.5 * t497
-            - 0.5 * t498) + dq2 * t850 + dq3 * t851 + dq4 * t852 + dq6 * t853;
-    let t855 = 0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
+    let t823 = 0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
         - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699 - 0.5 * t710
         - 0.5 * t711 + 0.5 * t721 + 0.5 * t722;
-    let t856 = 0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
+    let t824 = 0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
         - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699 - 0.5 * t718
         - 0.5 * t719 + 0.5 * t723 + 0.5 * t724;
-    let t857 = 0.5 * t584 - 0.5 * t583 - 0.5 * t585 + 0.5 * t728 + 0.5 * t729
-        - 0.5 * t730 + 0.5 * t731 - 0.5 * t732 - 0.5 * t733 - 0.5 * t736;
-    let t858 = dq1 * t850
-        + dq2
-            * (0.5 * t691 - 0.5 * t688 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692
-                - 0.5 * t693 - 0.5 * t694 - 0.5 * t695 + 0.5 * t696 - 0.5 * t697
-                - 0.5 * t698 + 0.5 * t699) + dq3 * t855 + dq4 * t856 + dq6 * t857;
-    let t859 = 0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
-        - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699 - 0.5 * t744
-        - 0.5 * t745 + 0.5 * t748 + 0.5 * t749;
-    let t860 = 0.5 * t584 - 0.5 * t583 - 0.5 * t585 + 0.5 * t729 - 0.5 * t730
-        + 0.5 * t731 - 0.5 * t732 - 0.5 * t733 + 0.5 * t751 - 0.5 * t753;
-    let t861 = dq1 * t851 + dq2 * t855
-        + dq3
-            * (0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
-                - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699
-                - 0.5 * t740 - 0.5 * t741) + dq4 * t859 + dq6 * t860;
-    let t862 = 0.5 * t584 - 0.5 * t583 - 0.5 * t585 + 0.5 * t729 - 0.5 * t730
-        + 0.5 * t731 - 0.5 * t732 - 0.5 * t733 + 0.5 * t757 - 0.5 * t758 + 0.5 * t759
-        - 0.5 * t760 + 0.5 * t761 - 0.5 * t762 - 0.5 * t763;
-    let t863 = dq1 * t852 + dq2 * t856 + dq3 * t859
-        + dq4
-            * (0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
-                - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699 - t754
-                - 0.5 * t755) + dq6 * t862;
-    let t864 = t764 - t765 - t766 + t767 + t768 - t769 + t770 - t771;
-    let t865 = dq1 * t853 + dq2 * t857 + dq3 * t860 + dq4 * t862 + dq5 * t864
-        + dq6
-            * (t666 - t667 - p.o6x * p.m6 * p.c6y * t8 + p.o6x * p.m6 * p.c6z * t9
-                - p.m6 * p.c6x * p.c6y * t8 + p.m6 * p.c6x * p.c6z * t9);
-    let t866 = 0.5 * t412 + 0.5 * t413 + 0.5 * t414 - 0.5 * t598 - 0.5 * t602
-        - 0.5 * t603 - 0.5 * t605 - 0.5 * t606 - 0.5 * t608 + 0.5 * t676;
-    let t867 = 0.5 * t412 + 0.5 * t413 + 0.5 * t414 - 0.5 * t602 - 0.5 * t603
-        - 0.5 * t605 - 0.5 * t606 - 0.5 * t608 - 0.5 * t640 + 0.5 * t677;
-    let t868 = 0.5 * t412 + 0.5 * t413 + 0.5 * t414 - 0.5 * t602 - 0.5 * t603
-        - 0.5 * t605 - 0.5 * t606 - 0.5 * t608 - 0.5 * t653 + 0.5 * t678;
-    let t869 = 0.5 * t491 + 0.5 * t492 + 0.5 * t493 - 0.5 * t665 - 0.5 * t669
+    let t825 = 0.5 * t325 - 0.5 * t326 + 0.5 * t588 - 0.5 * t589 + 0.5 * t728
+        - 0.5 * t729 + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 - 0.5 * t735;
+    let t826 = 0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
+        - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699 - 0.5 * t743
+        - 0.5 * t744 + 0.5 * t747 + 0.5 * t748;
+    let t827 = 0.5 * t325 - 0.5 * t326 + 0.5 * t588 - 0.5 * t589 - 0.5 * t729
+        + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 + 0.5 * t750 - 0.5 * t752;
+    let t828 = 0.5 * t325 - 0.5 * t326 + 0.5 * t588 - 0.5 * t589 - 0.5 * t729
+        + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 + 0.5 * t756 - 0.5 * t757 + 0.5 * t758
+        - 0.5 * t759 + 0.5 * t760 - 0.5 * t761 - 0.5 * t762;
+    let t829 = 0.5 * t763 + 0.5 * t764;
+    let t830 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 - 0.5 * t602 - 0.5 * t606
+        - 0.5 * t607 - 0.5 * t609 - 0.5 * t610 - 0.5 * t612 + 0.5 * t676;
+    let t831 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 - 0.5 * t606 - 0.5 * t607
+        - 0.5 * t609 - 0.5 * t610 - 0.5 * t612 - 0.5 * t644 + 0.5 * t677;
+    let t832 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 - 0.5 * t606 - 0.5 * t607
+        - 0.5 * t609 - 0.5 * t610 - 0.5 * t612 - 0.5 * t657 + 0.5 * t678;
+    let t833 = 0.5 * t496 + 0.5 * t497 + 0.5 * t498 - 0.5 * t668 - 0.5 * t669
         - 0.5 * t670 - 0.5 * t672 - 0.5 * t673 - 0.5 * t675 + 0.5 * t679;
-    let t870 = dq1
-        * (-0.5 * t504 - 0.5 * t507 - 0.5 * t508 - 0.5 * t509 - 0.5 * t510 - 0.5 * t511)
-        + dq2 * t866 + dq3 * t867 + dq4 * t868 + dq5 * t869;
-    let t871 = 0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
-        - 0.5 * t713 + 0.5 * t734;
-    let t872 = 0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
-        - 0.5 * t720 + 0.5 * t735;
-    let t873 = 0.5 * t583 - 0.5 * t584 + 0.5 * t585 - 0.5 * t728 - 0.5 * t729
-        + 0.5 * t730 - 0.5 * t731 + 0.5 * t732 + 0.5 * t733 + 0.5 * t736;
-    let t874 = dq1 * t866
-        + dq2
-            * (0.5 * t702 - 0.5 * t700 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704
-                + 0.5 * t705) + dq3 * t871 + dq4 * t872 + dq5 * t873;
-    let t875 = 0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
-        - 0.5 * t747 + 0.5 * t752;
-    let t876 = 0.5 * t583 - 0.5 * t584 + 0.5 * t585 - 0.5 * t729 + 0.5 * t730
-        - 0.5 * t731 + 0.5 * t732 + 0.5 * t733 - 0.5 * t751 + 0.5 * t753;
-    let t877 = dq1 * t867 + dq2 * t871
-        + dq3
-            * (0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
-                - 0.5 * t743) + dq4 * t875 + dq5 * t876;
-    let t878 = 0.5 * t583 - 0.5 * t584 + 0.5 * t585 - 0.5 * t729 + 0.5 * t730
-        - 0.5 * t731 + 0.5 * t732 + 0.5 * t733 - 0.5 * t757 + 0.5 * t758 - 0.5 * t759
-        + 0.5 * t760 - 0.5 * t761 + 0.5 * t762 + 0.5 * t763;
-    let t879 = dq1 * t868 + dq2 * t872 + dq3 * t875
-        + dq4
-            * (0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
-                - 0.5 * t756) + dq5 * t878;
-    let t880 = dq1 * t869 + dq2 * t873 + dq3 * t876 + dq4 * t878
-        + dq5 * (t765 - t764 + t766 - t767 - t768 + t769 - t770 + t771);
-    let t881 = p.i1zz + p.m1 * (p.c1y * p.c1y + p.c1x * p.c1x)
+    let t834 = 0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
+        - 0.5 * t713 + 0.5 * t733;
+    let t835 = 0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
+        - 0.5 * t720 + 0.5 * t734;
+    let t836 = 0.5 * t326 - 0.5 * t325 - 0.5 * t588 + 0.5 * t589 - 0.5 * t728
+        + 0.5 * t729 - 0.5 * t730 + 0.5 * t731 + 0.5 * t732 + 0.5 * t735;
+    let t837 = 0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
+        - 0.5 * t746 + 0.5 * t751;
+    let t838 = 0.5 * t326 - 0.5 * t325 - 0.5 * t588 + 0.5 * t589 + 0.5 * t729
+        - 0.5 * t730 + 0.5 * t731 + 0.5 * t732 - 0.5 * t750 + 0.5 * t752;
+    let t839 = 0.5 * t326 - 0.5 * t325 - 0.5 * t588 + 0.5 * t589 + 0.5 * t729
+        - 0.5 * t730 + 0.5 * t731 + 0.5 * t732 - 0.5 * t756 + 0.5 * t757 - 0.5 * t758
+        + 0.5 * t759 - 0.5 * t760 + 0.5 * t761 + 0.5 * t762;
+    let t840 = p.i1zz + p.m1 * (p.c1y * p.c1y + p.c1x * p.c1x)
         + p.m2 * (p.c2y * p.c2y * t0 * t0 + t133 * t133 + p.c2y * p.c2y * t1 * t1)
         - t1 * t135 + t0 * t137 + p.m3 * (t138 * t138 + t139 * t139 + t142 * t142)
         + t14 * t145 + t12 * t149 + p.m4 * (t154 * t154 + t155 * t155 + t160 * t160)
@@ -3041,117 +2856,309 @@ pub fn state_matrices(
         + t66 * t215 + t67 * t216 + t22 * t220
         + p.m6 * (t242 * t242 + t244 * t244 + t245 * t245) + t66 * t289 + t126 * t291
         + t127 * t292;
-    let t882 = 1.0 / t881;
-    let t883 = p.i2yy + p.i3yy + p.i4yy + p.m2 * (p.c2z * p.c2z + p.c2x * p.c2x)
+    let t841 = 1.0 / t840;
+    let t842 = (p.i2yz * t0 - p.i2xy * t1
+        + p.m2 * (p.c2x * p.c2y * t1 - p.c2y * p.c2z * t0) + t146 + t147
+        + p.m3 * (t138 * t143 + t142 * t144) + t178 + t179
+        + p.m4 * (t154 * t171 + t160 * t172)
+        + p.m5 * (t187 * t203 + t188 * t207 + t189 * t209) + t228 + t229 + t230
+        + p.m6 * (t242 * t252 + t244 * t254 + t245 * t256) + t308 + t309 + t310) * t841;
+    let t843 = (t146 + t147 + p.m3 * (p.c3z * t138 - p.c3x * t142) + t178 + t179
+        + p.m4 * (t154 * t175 + t160 * t176) + t228 + t229 + t230
+        + p.m5 * (t187 * t210 + t188 * t211 + t189 * t212) + t308 + t309 + t310
+        + p.m6 * (t242 * t259 + t244 * t268 + t245 * t277)) * t841;
+    let t844 = (t178 + t179 + p.m4 * (p.c4z * t154 - p.c4x * t160) + t228 + t229 + t230
+        + p.m5 * (p.c5z * t6 * t187 - p.c5z * t7 * t188 + t189 * t213) + t308 + t309
+        + t310 + p.m6 * (t242 * t278 + t244 * t279 + t245 * t280)) * t841;
+    let t845 = (t217 + t218 + t219 + p.m5 * p.c5x * t188
+        + p.m6 * (t242 * t281 + t244 * t284 + t245 * t285) + t66 * t303 + t126 * t305
+        + t127 * t307) * t841;
+    let t846 = (t286 + t287 + t288 + p.m6 * (p.c6y * t245 - p.c6z * t244)) * t841;
+    let t847 = p.i2yy + p.i3yy + p.i4yy + p.m2 * (p.c2z * p.c2z + p.c2x * p.c2x)
         + p.m3 * (t143 * t143 + t144 * t144) + p.m4 * (t171 * t171 + t172 * t172)
         + p.m5 * (t203 * t203 + t207 * t207 + t209 * t209) + t231 + t232
         + p.m6 * (t252 * t252 + t254 * t254 + t256 * t256) + t311 + t312 - t313
-        - t317 * t317 * t881 * t882 * t882;
-    let t884 = 1.0 / t883;
-    let t885 = p.i3yy + p.i4yy + p.m3 * (p.c3z * t143 - p.c3x * t144)
-        + p.m4 * (t171 * t175 + t172 * t176) + t231 + t232
-        + p.m5 * (t203 * t210 + t207 * t211 + t209 * t212) + t311 + t312 - t313
-        + p.m6 * (t252 * t259 + t254 * t268 + t256 * t277)
-        - t317 * t318 * t881 * t882 * t882;
-    let t886 = p.i4yy + p.m4 * (p.c4z * t171 - p.c4x * t172) + t231 + t232
-        + p.m5 * (p.c5z * t6 * t203 - p.c5z * t7 * t207 + t209 * t213) + t311 + t312
-        - t313 + p.m6 * (t252 * t278 + t254 * t279 + t256 * t280)
-        - t317 * t319 * t881 * t882 * t882;
-    let t887 = t225 + t226 + p.m5 * p.c5x * t207
-        + p.m6 * (t252 * t281 + t254 * t284 + t256 * t285) + t314 + t315 - t316
-        - t317 * t320 * t881 * t882 * t882;
-    let t888 = t293 + t294 - t295 + p.m6 * (p.c6y * t256 - p.c6z * t254)
-        - t317 * t321 * t881 * t882 * t882;
-    let t889 = p.i3yy + p.i4yy + p.m3 * (p.c3z * p.c3z + p.c3x * p.c3x)
+        - t840 * t842 * t842;
+    let t848 = 1.0 / t847;
+    let t849 = t848
+        * (p.i3yy + p.i4yy + p.m3 * (p.c3z * t143 - p.c3x * t144)
+            + p.m4 * (t171 * t175 + t172 * t176) + t231 + t232
+            + p.m5 * (t203 * t210 + t207 * t211 + t209 * t212) + t311 + t312 - t313
+            + p.m6 * (t252 * t259 + t254 * t268 + t256 * t277) - t840 * t842 * t843);
+    let t850 = t848
+        * (p.i4yy + p.m4 * (p.c4z * t171 - p.c4x * t172) + t231 + t232
+            + p.m5 * (p.c5z * t6 * t203 - p.c5z * t7 * t207 + t209 * t213) + t311 + t312
+            - t313 + p.m6 * (t252 * t278 + t254 * t279 + t256 * t280)
+            - t840 * t842 * t844);
+    let t851 = t848
+        * (t225 + t226 + p.m5 * p.c5x * t207
+            + p.m6 * (t252 * t281 + t254 * t284 + t256 * t285) + t314 + t315 - t316
+            - t840 * t842 * t845);
+    let t852 = t848
+        * (t293 + t294 - t295 + p.m6 * (p.c6y * t256 - p.c6z * t254)
+            - t840 * t842 * t846);
+    let t853 = p.i3yy + p.i4yy + p.m3 * (p.c3z * p.c3z + p.c3x * p.c3x)
         + p.m4 * (t175 * t175 + t176 * t176) + t231 + t232
         + p.m5 * (t210 * t210 + t211 * t211 + t212 * t212) + t311 + t312 - t313
-        + p.m6 * (t259 * t259 + t268 * t268 + t277 * t277)
-        - t318 * t318 * t881 * t882 * t882 - t883 * t884 * t884 * t885 * t885;
-    let t890 = 1.0 / t889;
-    let t891 = p.i4yy + p.m4 * (p.c4z * t175 - p.c4x * t176) + t231 + t232
-        + p.m5 * (p.c5z * t6 * t210 - p.c5z * t7 * t211 + t212 * t213) + t311 + t312
-        - t313 + p.m6 * (t259 * t278 + t268 * t279 + t277 * t280)
-        - t318 * t319 * t881 * t882 * t882 - t883 * t884 * t884 * t885 * t886;
-    let t892 = t225 + t226 + p.m5 * p.c5x * t211 + t314 + t315 - t316
-        + p.m6 * (t259 * t281 + t268 * t284 + t277 * t285)
-        - t318 * t320 * t881 * t882 * t882 - t883 * t884 * t884 * t885 * t887;
-    let t893 = t293 + t294 - t295 + p.m6 * (p.c6y * t277 - p.c6z * t268)
-        - t318 * t321 * t881 * t882 * t882 - t883 * t884 * t884 * t885 * t888;
-    let t894 = p.i4yy + p.m4 * (p.c4z * p.c4z + p.c4x * p.c4x) + t231 + t232
+        + p.m6 * (t259 * t259 + t268 * t268 + t277 * t277) - t840 * t843 * t843
+        - t847 * t849 * t849;
+    let t854 = 1.0 / t853;
+    let t855 = t854
+        * (p.i4yy + p.m4 * (p.c4z * t175 - p.c4x * t176) + t231 + t232
+            + p.m5 * (p.c5z * t6 * t210 - p.c5z * t7 * t211 + t212 * t213) + t311 + t312
+            - t313 + p.m6 * (t259 * t278 + t268 * t279 + t277 * t280)
+            - t840 * t843 * t844 - t847 * t849 * t850);
+    let t856 = t854
+        * (t225 + t226 + p.m5 * p.c5x * t211 + t314 + t315 - t316
+            + p.m6 * (t259 * t281 + t268 * t284 + t277 * t285) - t840 * t843 * t845
+            - t847 * t849 * t851);
+    let t857 = t854
+        * (t293 + t294 - t295 + p.m6 * (p.c6y * t277 - p.c6z * t268) - t840 * t843 * t846
+            - t847 * t849 * t852);
+    let t858 = p.i4yy + p.m4 * (p.c4z * p.c4z + p.c4x * p.c4x) + t231 + t232
         + p.m5 * (p.c5z * p.c5z * t6 * t6 + p.c5z * p.c5z * t7 * t7 + t213 * t213) + t311
         + t312 - t313 + p.m6 * (t278 * t278 + t279 * t279 + t280 * t280)
-        - t319 * t319 * t881 * t882 * t882 - t883 * t884 * t884 * t886 * t886
-        - t889 * t890 * t890 * t891 * t891;
-    let t895 = 1.0 / t894;
-    let t896 = t225 + t226 - p.m5 * p.c5x * p.c5z * t7 + t314 + t315 - t316
-        + p.m6 * (t278 * t281 + t279 * t284 + t280 * t285)
-        - t319 * t320 * t881 * t882 * t882 - t883 * t884 * t884 * t886 * t887
-        - t889 * t890 * t890 * t891 * t892;
-    let t897 = t293 + t294 - t295 - p.o5x * p.m6 * p.c6y * t8 + p.o5x * p.m6 * p.c6z * t9
-        - p.o6x * p.m6 * p.c6y * t6 * t8 + p.o6x * p.m6 * p.c6z * t6 * t9
-        - p.m6 * p.c6x * p.c6y * t6 * t8 + p.m6 * p.c6x * p.c6z * t6 * t9
-        + p.m6 * p.c6y * p.c6y * t7 + p.m6 * p.c6z * p.c6z * t7
-        - t319 * t321 * t881 * t882 * t882 - t883 * t884 * t884 * t886 * t888
-        - t889 * t890 * t890 * t891 * t893;
-    let t898 = p.i5zz + p.i6zz + p.m5 * p.c5x * p.c5x + 2.0 * p.o6x * p.m6 * p.c6x
-        + p.o6x * p.o6x * p.m6 + p.m6 * p.c6x * p.c6x
-        - 2.0 * p.m6 * p.c6y * p.c6z * t8 * t9 + t322 - p.m6 * p.c6y * p.c6y * t9 * t9
-        + p.m6 * p.c6z * p.c6z * t9 * t9 + p.i6yy * t9 * t9 + 2.0 * p.i6yz * t8 * t9
-        - p.i6zz * t9 * t9 - t320 * t320 * t881 * t882 * t882
-        - t883 * t884 * t884 * t887 * t887 - t889 * t890 * t890 * t892 * t892
-        - t894 * t895 * t895 * t896 * t896;
-    let t899 = 1.0 / t898;
-    let t900 = t301 + t302 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
-        - p.m6 * p.c6x * p.c6y * t9 - p.m6 * p.c6x * p.c6z * t8
-        - t320 * t321 * t881 * t882 * t882 - t883 * t884 * t884 * t887 * t888
-        - t889 * t890 * t890 * t892 * t893 - t894 * t895 * t895 * t896 * t897;
-    let t901 = 1.0
-        / (p.i6xx + t322 + p.m6 * p.c6z * p.c6z - t321 * t321 * t881 * t882 * t882
-            - t883 * t884 * t884 * t888 * t888 - t889 * t890 * t890 * t893 * t893
-            - t894 * t895 * t895 * t897 * t897 - t898 * t899 * t899 * t900 * t900);
-    let t902 = -t317 * t882;
-    let t903 = -t318 * t882 - t884 * t885 * t902;
-    let t904 = -t884 * t885;
-    let t905 = -t319 * t882 - t884 * t886 * t902 - t890 * t891 * t903;
-    let t906 = -t884 * t886 - t890 * t891 * t904;
-    let t907 = -t890 * t891;
-    let t908 = -t320 * t882 - t884 * t887 * t902 - t890 * t892 * t903
-        - t895 * t896 * t905;
-    let t909 = -t884 * t887 - t890 * t892 * t904 - t895 * t896 * t906;
-    let t910 = -t890 * t892 - t895 * t896 * t907;
-    let t911 = -t895 * t896;
-    let t912 = -t321 * t882 - t884 * t888 * t902 - t890 * t893 * t903
-        - t895 * t897 * t905 - t899 * t900 * t908;
-    let t913 = -t884 * t888 - t890 * t893 * t904 - t895 * t897 * t906
-        - t899 * t900 * t909;
-    let t914 = -t890 * t893 - t895 * t897 * t907 - t899 * t900 * t910;
-    let t915 = -t895 * t897 - t899 * t900 * t911;
-    let t916 = -t899 * t900;
-    let t917 = t882 + t884 * t902 * t902 + t890 * t903 * t903 + t895 * t905 * t905
-        + t899 * t908 * t908 + t901 * t912 * t912;
-    let t918 = t884 * t902 + t890 * t903 * t904 + t895 * t905 * t906 + t899 * t908 * t909
-        + t901 * t912 * t913;
-    let t919 = t890 * t903 + t895 * t905 * t907 + t899 * t908 * t910
-        + t901 * t912 * t914;
-    let t920 = t895 * t905 + t899 * t908 * t911 + t901 * t912 * t915;
-    let t921 = t899 * t908 + t901 * t912 * t916;
-    let t922 = t901 * t912;
-    let t923 = t884 + t890 * t904 * t904 + t895 * t906 * t906 + t899 * t909 * t909
-        + t901 * t913 * t913;
-    let t924 = t890 * t904 + t895 * t906 * t907 + t899 * t909 * t910
-        + t901 * t913 * t914;
-    let t925 = t895 * t906 + t899 * t909 * t911 + t901 * t913 * t915;
-    let t926 = t899 * t909 + t901 * t913 * t916;
-    let t927 = t901 * t913;
-    let t928 = t890 + t895 * t907 * t907 + t899 * t910 * t910 + t901 * t914 * t914;
-    let t929 = t895 * t907 + t899 * t910 * t911 + t901 * t914 * t915;
-    let t930 = t899 * t910 + t901 * t914 * t916;
-    let t931 = t901 * t914;
-    let t932 = t895 + t899 * t911 * t911 + t901 * t915 * t915;
-    let t933 = t899 * t911 + t901 * t915 * t916;
-    let t934 = t901 * t915;
-    let t935 = t899 + t901 * t916 * t916;
-    let t936 = t901 * t916;
+        - t840 * t844 * t844 - t847 * t850 * t850 - t853 * t855 * t855;
+    let t859 = 1.0 / t858;
+    let t860 = t859
+        * (t225 + t226 - p.m5 * p.c5x * p.c5z * t7 + t314 + t315 - t316
+            + p.m6 * (t278 * t281 + t279 * t284 + t280 * t285) - t840 * t844 * t845
+            - t847 * t850 * t851 - t853 * t855 * t856);
+    let t861 = t859
+        * (t293 + t294 - t295 - p.o5x * p.m6 * p.c6y * t8 + p.o5x * p.m6 * p.c6z * t9
+            - p.o6x * p.m6 * p.c6y * t6 * t8 + p.o6x * p.m6 * p.c6z * t6 * t9
+            - p.m6 * p.c6x * p.c6y * t6 * t8 + p.m6 * p.c6x * p.c6z * t6 * t9
+            + p.m6 * p.c6y * p.c6y * t7 + p.m6 * p.c6z * p.c6z * t7 - t840 * t844 * t846
+            - t847 * t850 * t852 - t853 * t855 * t857);
+    let t862 = p.i5zz + p.i6zz + p.m5 * p.c5x * p.c5x + t9 * t327
+        + p.m6 * (t318 + p.c6x * p.c6x + p.o6x * (p.o6x + 2.0 * p.c6x))
+        - t840 * t845 * t845 - t847 * t851 * t851 - t853 * t856 * t856
+        - t858 * t860 * t860;
+    let t863 = 1.0 / t862;
+    let t864 = t863
+        * (t301 + t302 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
+            - p.m6 * p.c6x * p.c6y * t9 - p.m6 * p.c6x * p.c6z * t8 - t840 * t845 * t846
+            - t847 * t851 * t852 - t853 * t856 * t857 - t858 * t860 * t861);
+    let t865 = 1.0
+        / (p.i6xx + p.m6 * (t317 + t318) - t840 * t846 * t846 - t847 * t852 * t852
+            - t853 * t857 * t857 - t858 * t861 * t861 - t862 * t864 * t864);
+    let t866 = -t842;
+    let t867 = -t843 - t849 * t866;
+    let t868 = -t849;
+    let t869 = -t844 - t850 * t866 - t855 * t867;
+    let t870 = -t850 - t855 * t868;
+    let t871 = -t855;
+    let t872 = -t845 - t851 * t866 - t856 * t867 - t860 * t869;
+    let t873 = -t851 - t856 * t868 - t860 * t870;
+    let t874 = -t856 - t860 * t871;
+    let t875 = -t860;
+    let t876 = -t846 - t852 * t866 - t857 * t867 - t861 * t869 - t864 * t872;
+    let t877 = -t852 - t857 * t868 - t861 * t870 - t864 * t873;
+    let t878 = -t857 - t861 * t871 - t864 * t874;
+    let t879 = -t861 - t864 * t875;
+    let t880 = -t864;
+    let t881 = t848 * t866 + t854 * t867 * t868 + t859 * t869 * t870 + t863 * t872 * t873
+        + t865 * t876 * t877;
+    let t882 = t854 * t867 + t859 * t869 * t871 + t863 * t872 * t874
+        + t865 * t876 * t878;
+    let t883 = t859 * t869 + t863 * t872 * t875 + t865 * t876 * t879;
+    let t884 = t863 * t872 + t865 * t876 * t880;
+    let t885 = t865 * t876;
+    let t886 = t854 * t868 + t859 * t870 * t871 + t863 * t873 * t874
+        + t865 * t877 * t878;
+    let t887 = t859 * t870 + t863 * t873 * t875 + t865 * t877 * t879;
+    let t888 = t863 * t873 + t865 * t877 * t880;
+    let t889 = t865 * t877;
+    let t890 = t859 * t871 + t863 * t874 * t875 + t865 * t878 * t879;
+    let t891 = t863 * t874 + t865 * t878 * t880;
+    let t892 = t865 * t878;
+    let t893 = t863 * t875 + t865 * t879 * t880;
+    let t894 = t865 * t879;
+    let t895 = t865 * t880;
+    let t896 = dq2 * t765 + dq3 * t766 + dq4 * t767 + dq5 * t768 + dq6 * t769;
+    let t897 = dq1
+        * (0.5 * t329 - t328 + 0.5 * t330 + 0.5 * t331 - 0.5 * t332 - 0.5 * t340
+            - 0.5 * t342 - 0.5 * t343 - 0.5 * t344 - 0.5 * t345 - 0.5 * t356 - 0.5 * t357
+            - 0.5 * t358 - 0.5 * t359 - 0.5 * t360 - 0.5 * t383 - 0.5 * t384 - 0.5 * t385
+            - 0.5 * t386 - 0.5 * t387 - 0.5 * t388 - 0.5 * t392 - 0.5 * t415 - 0.5 * t416
+            - 0.5 * t420 - 0.5 * t421 - 0.5 * t422 - 0.5 * t423 - 0.5 * t424)
+        + dq3 * t780 + dq4 * t781 + dq5 * t782 + dq6 * t783 - t842 * t896;
+    let t898 = dq1
+        * (-0.5 * t342 - 0.5 * t343 - 0.5 * t344 - 0.5 * t345 - 0.5 * t357 - 0.5 * t358
+            - 0.5 * t359 - 0.5 * t360 - 0.5 * t384 - 0.5 * t385 - 0.5 * t386 - 0.5 * t387
+            - 0.5 * t388 - 0.5 * t392 - 0.5 * t416 - 0.5 * t420 - 0.5 * t421 - 0.5 * t422
+            - 0.5 * t423 - 0.5 * t424 - 0.5 * t425 - 0.5 * t428 - 0.5 * t437
+            - 0.5 * t446) + dq2 * t794 + dq4 * t795 + dq5 * t796 + dq6 * t797
+        - t843 * t896 - t849 * t897;
+    let t899 = dq1
+        * (-0.5 * t357 - 0.5 * t358 - 0.5 * t359 - 0.5 * t360 - 0.5 * t384 - 0.5 * t385
+            - 0.5 * t386 - 0.5 * t387 - 0.5 * t388 - 0.5 * t392 - 0.5 * t416 - 0.5 * t420
+            - 0.5 * t421 - 0.5 * t422 - 0.5 * t423 - 0.5 * t424 - 0.5 * t447 - 0.5 * t456
+            - 0.5 * t465) + dq2 * t807 + dq3 * t808 + dq5 * t809 + dq6 * t810
+        - t844 * t896 - t850 * t897 - t855 * t898;
+    let t900 = dq1
+        * (-0.5 * t471 - 0.5 * t472 - 0.5 * t473 - 0.5 * t474 - 0.5 * t475 - 0.5 * t478
+            - 0.5 * t494 - 0.5 * t495 - 0.5 * t499 - 0.5 * t500 - 0.5 * t501 - 0.5 * t502
+            - 0.5 * t503) + dq2 * t819 + dq3 * t820 + dq4 * t821 + dq6 * t822
+        - t845 * t896 - t851 * t897 - t856 * t898 - t860 * t899;
+    let t901 = t865
+        * (dq1
+            * (-0.5 * t509 - 0.5 * t512 - 0.5 * t513 - 0.5 * t514 - 0.5 * t515
+                - 0.5 * t516) + dq2 * t830 + dq3 * t831 + dq4 * t832 + dq5 * t833
+            - t846 * t896 - t852 * t897 - t857 * t898 - t861 * t899 - t864 * t900);
+    let t902 = t863 * t900 - t864 * t901;
+    let t903 = t859 * t899 - t860 * t902 - t861 * t901;
+    let t904 = t854 * t898 - t855 * t903 - t856 * t902 - t857 * t901;
+    let t905 = t848 * t897 - t849 * t904 - t850 * t903 - t851 * t902 - t852 * t901;
+    let t906 = dq1 * t765
+        + dq2
+            * (p.m2 * (p.c2y * p.c2z * t1 + p.c2x * p.c2y * t0) - p.i2xy * t0
+                - p.i2yz * t1 + t517 + t518 + p.m3 * (t519 + t520) + t521 + t522
+                + p.m4 * (t523 + t524) + p.m5 * (t203 * t372 + t207 * t379 + t209 * t382)
+                + t525 + t526 + t527 + p.m6 * (t252 * t405 + t254 * t411 + t256 * t414)
+                + t528 + t529 + t530) + dq3 * t770 + dq4 * t771 + dq5 * t772
+        + dq6 * t773;
+    let t907 = dq3 * t784 + dq4 * t785 + dq5 * t786 + dq6 * t787 - t842 * t906;
+    let t908 = dq1 * t794 + dq2 * (-0.5 * t680 - 0.5 * t681 - 0.5 * t682 - 0.5 * t683)
+        + dq4 * t798 + dq5 * t799 + dq6 * t800 - t843 * t906 - t849 * t907;
+    let t909 = dq1 * t807 + dq2 * (-0.5 * t684 - 0.5 * t685 - 0.5 * t686) + dq3 * t811
+        + dq5 * t812 + dq6 * t813 - t844 * t906 - t850 * t907 - t855 * t908;
+    let t910 = dq1 * t819
+        + dq2
+            * (0.5 * t691 - 0.5 * t688 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692
+                - 0.5 * t693 - 0.5 * t694 - 0.5 * t695 + 0.5 * t696 - 0.5 * t697
+                - 0.5 * t698 + 0.5 * t699) + dq3 * t823 + dq4 * t824 + dq6 * t825
+        - t845 * t906 - t851 * t907 - t856 * t908 - t860 * t909;
+    let t911 = t865
+        * (dq1 * t830
+            + dq2
+                * (0.5 * t702 - 0.5 * t700 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704
+                    + 0.5 * t705) + dq3 * t834 + dq4 * t835 + dq5 * t836 - t846 * t906
+            - t852 * t907 - t857 * t908 - t861 * t909 - t864 * t910);
+    let t912 = t863 * t910 - t864 * t911;
+    let t913 = t859 * t909 - t860 * t912 - t861 * t911;
+    let t914 = t854 * t908 - t855 * t913 - t856 * t912 - t857 * t911;
+    let t915 = t848 * t907 - t849 * t914 - t850 * t913 - t851 * t912 - t852 * t911;
+    let t916 = dq1 * t766 + dq2 * t770
+        + dq3
+            * (t517 + t518 + t521 + t522 + t525 + t526 + t527 + t528 + t529 + t530 + t613
+                + t616 + p.m5 * (t210 * t433 + t211 * t435 + t212 * t436)
+                + p.m6 * (t259 * t442 + t268 * t444 + t277 * t445)) + dq4 * t774
+        + dq5 * t775 + dq6 * t776;
+    let t917 = dq1 * t780 + dq2 * t784
+        + dq3
+            * (p.m3 * (p.o3x * p.c3z * t2 - p.o3x * p.c3x * t3)
+                + p.m4 * (t175 * t532 + t176 * t533)
+                + p.m5 * (t210 * t535 + t211 * t536 + t212 * t533)
+                + p.m6 * (t259 * t546 + t268 * t550 + t277 * t551)) + dq4 * t788
+        + dq5 * t789 + dq6 * t790 - t842 * t916;
+    let t918 = dq4 * t801 + dq5 * t802 + dq6 * t803 - t843 * t916 - t849 * t917;
+    let t919 = dq1 * t808 + dq2 * t811 + dq3 * (-0.5 * t736 - 0.5 * t737 - 0.5 * t738)
+        + dq5 * t814 + dq6 * t815 - t844 * t916 - t850 * t917 - t855 * t918;
+    let t920 = dq1 * t820 + dq2 * t823
+        + dq3
+            * (0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
+                - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699
+                - 0.5 * t739 - 0.5 * t740) + dq4 * t826 + dq6 * t827 - t845 * t916
+        - t851 * t917 - t856 * t918 - t860 * t919;
+    let t921 = t865
+        * (dq1 * t831 + dq2 * t834
+            + dq3
+                * (0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
+                    - 0.5 * t742) + dq4 * t837 + dq5 * t838 - t846 * t916 - t852 * t917
+            - t857 * t918 - t861 * t919 - t864 * t920);
+    let t922 = t863 * t920 - t864 * t921;
+    let t923 = t859 * t919 - t860 * t922 - t861 * t921;
+    let t924 = t854 * t918 - t855 * t923 - t856 * t922 - t857 * t921;
+    let t925 = t848 * t917 - t849 * t924 - t850 * t923 - t851 * t922 - t852 * t921;
+    let t926 = dq1 * t767 + dq2 * t771 + dq3 * t774
+        + dq4
+            * (t521 + t522 + t525 + t526 + t527 + t528 + t529 + t530 + t645
+                + p.m5 * (p.c5z * t6 * t452 - p.c5z * t7 * t454 + t213 * t455)
+                + p.m6 * (t278 * t461 + t279 * t463 + t280 * t464)) + dq5 * t777
+        + dq6 * t778;
+    let t927 = dq1 * t781 + dq2 * t785 + dq3 * t788
+        + dq4
+            * (p.m4 * (p.c4z * t165 - p.c4x * t170)
+                + p.m5 * (p.c5z * t6 * t554 - p.c5z * t7 * t555 + t170 * t213)
+                + p.m6 * (t278 * t561 + t279 * t563 + t280 * t564)) + dq5 * t791
+        + dq6 * t792 - t842 * t926;
+    let t928 = dq1 * t795 + dq2 * t798 + dq3 * t801
+        + dq4
+            * (p.m4 * (p.c4z * t173 - p.c4x * t174)
+                + p.m5 * (p.c5z * t6 * t620 - p.c5z * t7 * t621 + t174 * t213)
+                + p.m6 * (t278 * t620 + t279 * t623 + t280 * t624)) + dq5 * t804
+        + dq6 * t805 - t843 * t926 - t849 * t927;
+    let t929 = dq5 * t816 + dq6 * t817 - t844 * t926 - t850 * t927 - t855 * t928;
+    let t930 = dq1 * t821 + dq2 * t824 + dq3 * t826
+        + dq4
+            * (0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
+                - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699 - t753
+                - 0.5 * t754) + dq6 * t828 - t845 * t926 - t851 * t927 - t856 * t928
+        - t860 * t929;
+    let t931 = t865
+        * (dq1 * t832 + dq2 * t835 + dq3 * t837
+            + dq4
+                * (0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
+                    - 0.5 * t755) + dq5 * t839 - t846 * t926 - t852 * t927 - t857 * t928
+            - t861 * t929 - t864 * t930);
+    let t932 = t863 * t930 - t864 * t931;
+    let t933 = t859 * t929 - t860 * t932 - t861 * t931;
+    let t934 = t854 * t928 - t855 * t933 - t856 * t932 - t857 * t931;
+    let t935 = t848 * t927 - t849 * t934 - t850 * t933 - t851 * t932 - t852 * t931;
+    let t936 = dq1 * t768 + dq2 * t772 + dq3 * t775 + dq4 * t777
+        + dq5
+            * (t476 + t477 + p.m5 * p.c5x * t469
+                + p.m6 * (t281 * t489 + t284 * t492 + t285 * t493) + t67 * t303
+                + t305 * t479 + t307 * t483) + dq6 * t779;
+    let t937 = dq1 * t782 + dq2 * t786 + dq3 * t789 + dq4 * t791
+        + dq5
+            * (t575 - t576 + p.m5 * p.c5x * t566
+                + p.m6 * (t281 * t582 + t284 * t584 + t285 * t585) + t725 - t726 + t727)
+        + dq6 * t793 - t842 * t936;
+    let t938 = dq1 * t796 + dq2 * t799 + dq3 * t802 + dq4 * t804
+        + dq5
+            * (t575 - t576 + t725 - t726 + t727 + p.m5 * p.c5x * t626
+                + p.m6 * (t281 * t630 + t284 * t634 + t285 * t638)) + dq6 * t806
+        - t843 * t936 - t849 * t937;
+    let t939 = dq1 * t809 + dq2 * t812 + dq3 * t814 + dq4 * t816
+        + dq5
+            * (t575 - t576 + t725 - t726 + t727 - p.m5 * p.c5x * p.c5z * t6
+                + p.m6 * (t281 * t651 + t284 * t652 + t285 * t653)) + dq6 * t818
+        - t844 * t936 - t850 * t937 - t855 * t938;
+    let t940 = dq6 * t829 - t845 * t936 - t851 * t937 - t856 * t938 - t860 * t939;
+    let t941 = t865
+        * (dq1 * t833 + dq2 * t836 + dq3 * t838 + dq4 * t839
+            + dq5 * (-0.5 * t763 - 0.5 * t764) - t846 * t936 - t852 * t937 - t857 * t938
+            - t861 * t939 - t864 * t940);
+    let t942 = t863 * t940 - t864 * t941;
+    let t943 = t859 * t939 - t860 * t942 - t861 * t941;
+    let t944 = t854 * t938 - t855 * t943 - t856 * t942 - t857 * t941;
+    let t945 = t848 * t937 - t849 * t944 - t850 * t943 - t851 * t942 - t852 * t941;
+    let t946 = dq1 * t769 + dq2 * t773 + dq3 * t776 + dq4 * t778 + dq5 * t779
+        + dq6 * (t510 + t511 + p.m6 * (p.c6y * t508 - p.c6z * t507));
+    let t947 = dq1 * t783 + dq2 * t787 + dq3 * t790 + dq4 * t792 + dq5 * t793
+        + dq6 * (p.m6 * (p.c6y * t601 - p.c6z * t600) - t603 - t604) - t842 * t946;
+    let t948 = dq1 * t797 + dq2 * t800 + dq3 * t803 + dq4 * t805 + dq5 * t806
+        + dq6 * (p.m6 * (p.c6y * t643 - p.c6z * t642) - t603 - t604) - t843 * t946
+        - t849 * t947;
+    let t949 = dq1 * t810 + dq2 * t813 + dq3 * t815 + dq4 * t817 + dq5 * t818
+        + dq6
+            * (p.o5x * p.m6 * p.c6y * t9 - t603 - t604 + p.o5x * p.m6 * p.c6z * t8
+                + p.o6x * p.m6 * p.c6y * t6 * t9 + p.o6x * p.m6 * p.c6z * t6 * t8
+                + p.m6 * p.c6x * p.c6y * t6 * t9 + p.m6 * p.c6x * p.c6z * t6 * t8)
+        - t844 * t946 - t850 * t947 - t855 * t948;
+    let t950 = dq1 * t822 + dq2 * t825 + dq3 * t827 + dq4 * t828 + dq5 * t829
+        + dq6
+            * (t320 - t321 - p.o6x * p.m6 * p.c6y * t8 + p.o6x * p.m6 * p.c6z * t9
+                - p.m6 * p.c6x * p.c6y * t8 + p.m6 * p.c6x * p.c6z * t9) - t845 * t946
+        - t851 * t947 - t856 * t948 - t860 * t949;
+    let t951 = t865
+        * (-t846 * t946 - t852 * t947 - t857 * t948 - t861 * t949 - t864 * t950);
+    let t952 = t863 * t950 - t864 * t951;
+    let t953 = t859 * t949 - t860 * t952 - t861 * t951;
+    let t954 = t854 * t948 - t855 * t953 - t856 * t952 - t857 * t951;
+    let t955 = t848 * t947 - t849 * t954 - t850 * t953 - t851 * t952 - t852 * t951;
     (
         [
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -3167,113 +3174,24 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -t777 * t917 - t797 * t918 - t817 * t919 - t836 * t920 - t854 * t921
-                    - t870 * t922,
-                -t782 * t917 - t802 * t918 - t821 * t919 - t840 * t920 - t858 * t921
-                    - t874 * t922,
-                -t786 * t917 - t806 * t918 - t825 * t919 - t843 * t920 - t861 * t921
-                    - t877 * t922,
-                -t789 * t917 - t809 * t918 - t828 * t919 - t846 * t920 - t863 * t921
-                    - t879 * t922,
-                -t791 * t917 - t811 * t918 - t830 * t919 - t848 * t920
-                    - dq6 * t864 * t921 - t880 * t922,
-                -t792 * t917 - t812 * t918 - t831 * t919 - t849 * t920 - t865 * t921,
+                -(t841 * t896 - t842 * t905 - t843 * t904 - t844 * t903 - t845 * t902
+                    - t846 * t901),
+                -(t841 * t906 - t842 * t915 - t843 * t914 - t844 * t913 - t845 * t912
+                    - t846 * t911),
+                -(t841 * t916 - t842 * t925 - t843 * t924 - t844 * t923 - t845 * t922
+                    - t846 * t921),
+                -(t841 * t926 - t842 * t935 - t843 * t934 - t844 * t933 - t845 * t932
+                    - t846 * t931),
+                -(t841 * t936 - t842 * t945 - t843 * t944 - t844 * t943 - t845 * t942
+                    - t846 * t941),
+                -(t841 * t946 - t842 * t955 - t843 * t954 - t844 * t953 - t845 * t952
+                    - t846 * t951),
             ],
-            [
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                -t777 * t918 - t797 * t923 - t817 * t924 - t836 * t925 - t854 * t926
-                    - t870 * t927,
-                -t782 * t918 - t802 * t923 - t821 * t924 - t840 * t925 - t858 * t926
-                    - t874 * t927,
-                -t786 * t918 - t806 * t923 - t825 * t924 - t843 * t925 - t861 * t926
-                    - t877 * t927,
-                -t789 * t918 - t809 * t923 - t828 * t924 - t846 * t925 - t863 * t926
-                    - t879 * t927,
-                -t791 * t918 - t811 * t923 - t830 * t924 - t848 * t925
-                    - dq6 * t864 * t926 - t880 * t927,
-                -t792 * t918 - t812 * t923 - t831 * t924 - t849 * t925 - t865 * t926,
-            ],
-            [
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                -t777 * t919 - t797 * t924 - t817 * t928 - t836 * t929 - t854 * t930
-                    - t870 * t931,
-                -t782 * t919 - t802 * t924 - t821 * t928 - t840 * t929 - t858 * t930
-                    - t874 * t931,
-                -t786 * t919 - t806 * t924 - t825 * t928 - t843 * t929 - t861 * t930
-                    - t877 * t931,
-                -t789 * t919 - t809 * t924 - t828 * t928 - t846 * t929 - t863 * t930
-                    - t879 * t931,
-                -t791 * t919 - t811 * t924 - t830 * t928 - t848 * t929
-                    - dq6 * t864 * t930 - t880 * t931,
-                -t792 * t919 - t812 * t924 - t831 * t928 - t849 * t929 - t865 * t930,
-            ],
-            [
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                -t777 * t920 - t797 * t925 - t817 * t929 - t836 * t932 - t854 * t933
-                    - t870 * t934,
-                -t782 * t920 - t802 * t925 - t821 * t929 - t840 * t932 - t858 * t933
-                    - t874 * t934,
-                -t786 * t920 - t806 * t925 - t825 * t929 - t843 * t932 - t861 * t933
-                    - t877 * t934,
-                -t789 * t920 - t809 * t925 - t828 * t929 - t846 * t932 - t863 * t933
-                    - t879 * t934,
-                -t791 * t920 - t811 * t925 - t830 * t929 - t848 * t932
-                    - dq6 * t864 * t933 - t880 * t934,
-                -t792 * t920 - t812 * t925 - t831 * t929 - t849 * t932 - t865 * t933,
-            ],
-            [
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                -t777 * t921 - t797 * t926 - t817 * t930 - t836 * t933 - t854 * t935
-                    - t870 * t936,
-                -t782 * t921 - t802 * t926 - t821 * t930 - t840 * t933 - t858 * t935
-                    - t874 * t936,
-                -t786 * t921 - t806 * t926 - t825 * t930 - t843 * t933 - t861 * t935
-                    - t877 * t936,
-                -t789 * t921 - t809 * t926 - t828 * t930 - t846 * t933 - t863 * t935
-                    - t879 * t936,
-                -t791 * t921 - t811 * t926 - t830 * t930 - t848 * t933
-                    - dq6 * t864 * t935 - t880 * t936,
-                -t792 * t921 - t812 * t926 - t831 * t930 - t849 * t933 - t865 * t935,
-            ],
-            [
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                -t777 * t922 - t797 * t927 - t817 * t931 - t836 * t934 - t854 * t936
-                    - t870 * t901,
-                -t782 * t922 - t802 * t927 - t821 * t931 - t840 * t934 - t858 * t936
-                    - t874 * t901,
-                -t786 * t922 - t806 * t927 - t825 * t931 - t843 * t934 - t861 * t936
-                    - t877 * t901,
-                -t789 * t922 - t809 * t927 - t828 * t931 - t846 * t934 - t863 * t936
-                    - t879 * t901,
-                -t791 * t922 - t811 * t927 - t830 * t931 - t848 * t934
-                    - dq6 * t864 * t936 - t880 * t901,
-                -t792 * t922 - t812 * t927 - t831 * t931 - t849 * t934 - t865 * t936,
-            ],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t905, -t915, -t925, -t935, -t945, -t955],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t904, -t914, -t924, -t934, -t944, -t954],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t903, -t913, -t923, -t933, -t943, -t953],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t902, -t912, -t922, -t932, -t942, -t952],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t901, -t911, -t921, -t931, -t941, -t951],
         ],
         [
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -3282,12 +3200,42 @@ pub fn state_matrices(
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            [t917, t918, t919, t920, t921, t922],
-            [t918, t923, t924, t925, t926, t927],
-            [t919, t924, t928, t929, t930, t931],
-            [t920, t925, t929, t932, t933, t934],
-            [t921, t926, t930, t933, t935, t936],
-            [t922, t927, t931, t934, t936, t901],
+            [
+                t841 + t848 * t866 * t866 + t854 * t867 * t867 + t859 * t869 * t869
+                    + t863 * t872 * t872 + t865 * t876 * t876,
+                t881,
+                t882,
+                t883,
+                t884,
+                t885,
+            ],
+            [
+                t881,
+                t848 + t854 * t868 * t868 + t859 * t870 * t870 + t863 * t873 * t873
+                    + t865 * t877 * t877,
+                t886,
+                t887,
+                t888,
+                t889,
+            ],
+            [
+                t882,
+                t886,
+                t854 + t859 * t871 * t871 + t863 * t874 * t874 + t865 * t878 * t878,
+                t890,
+                t891,
+                t892,
+            ],
+            [
+                t883,
+                t887,
+                t890,
+                t859 + t863 * t875 * t875 + t865 * t879 * t879,
+                t893,
+                t894,
+            ],
+            [t884, t888, t891, t893, t863 + t865 * t880 * t880, t895],
+            [t885, t889, t892, t894, t895, t865],
         ],
     )
 }
@@ -3442,1258 +3390,1237 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t131 = p.o6x * t1 * t3 * t5 * t6;
     let t132 = p.o2z - t15 - t34 - t35 + t36 - t37 - t68 - t69 - t70 + t71 - t128 - t129
         - t130 + t131;
-    let t133 = p.c2x * t0;
-    let t134 = p.c2z * t1;
-    let t135 = t133 + t134;
-    let t136 = p.i2xz * t0;
-    let t137 = t136 - p.i2xx * t1;
-    let t138 = p.i2xz * t1;
-    let t139 = p.i2zz * t0 - t138;
-    let t140 = p.c3y * t1 * t3 - p.c3y * t0 * t2;
-    let t141 = t13 + p.c3x * t0 * t2 - p.c3x * t1 * t3 + p.c3z * t0 * t3
+    let t133 = p.c2x * t0 + p.c2z * t1;
+    let t134 = p.i2xz * t0;
+    let t135 = t134 - p.i2xx * t1;
+    let t136 = p.i2xz * t1;
+    let t137 = p.i2zz * t0 - t136;
+    let t138 = p.c3y * t1 * t3 - p.c3y * t0 * t2;
+    let t139 = t13 + p.c3x * t0 * t2 - p.c3x * t1 * t3 + p.c3z * t0 * t3
         + p.c3z * t1 * t2;
-    let t142 = p.c3y * t0 * t3;
-    let t143 = p.c3y * t1 * t2;
-    let t144 = -t142 - t143;
-    let t145 = p.c3z + p.o3x * t3;
-    let t146 = -p.c3x - p.o3x * t2;
-    let t147 = p.i3xx * t14 + p.i3xz * t12;
-    let t148 = p.i3xy * t14;
-    let t149 = p.i3yz * t12;
-    let t150 = p.i3xz * t14;
-    let t151 = t150 + p.i3zz * t12;
-    let t152 = t22 * t32;
-    let t153 = t33 * t38;
-    let t154 = p.c4x + t152 + t153;
-    let t155 = p.c4z + t27 * t32 + t22 * t38;
-    let t156 = p.c4y * t0 * t3 * t5 - p.c4y * t0 * t2 * t4 + p.c4y * t1 * t2 * t5
+    let t140 = p.c3y * t0 * t3;
+    let t141 = p.c3y * t1 * t2;
+    let t142 = -t140 - t141;
+    let t143 = p.c3z + p.o3x * t3;
+    let t144 = -p.c3x - p.o3x * t2;
+    let t145 = p.i3xx * t14 + p.i3xz * t12;
+    let t146 = p.i3xy * t14;
+    let t147 = p.i3yz * t12;
+    let t148 = p.i3xz * t14;
+    let t149 = t148 + p.i3zz * t12;
+    let t150 = t22 * t32;
+    let t151 = t33 * t38;
+    let t152 = p.c4x + t150 + t151;
+    let t153 = p.c4z + t27 * t32 + t22 * t38;
+    let t154 = p.c4y * t0 * t3 * t5 - p.c4y * t0 * t2 * t4 + p.c4y * t1 * t2 * t5
         + p.c4y * t1 * t3 * t4;
-    let t157 = t22 * t154 - t33 * t155;
-    let t158 = p.c4y * t0 * t2 * t5;
-    let t159 = p.c4y * t0 * t3 * t4;
-    let t160 = p.c4y * t1 * t2 * t4;
-    let t161 = p.c4y * t1 * t3 * t5;
-    let t162 = t161 - t158 - t159 - t160;
-    let t163 = p.o3x * t2 * t4;
-    let t164 = p.o3x * t3 * t5;
-    let t165 = p.o4x * t4;
-    let t166 = p.o4z * t5;
-    let t167 = t163 - t164 + t165 - t166;
-    let t168 = p.o3x * t2 * t5;
-    let t169 = p.o3x * t3 * t4;
-    let t170 = p.o4x * t5;
-    let t171 = p.o4z * t4;
-    let t172 = t168 + t169 + t170 + t171;
-    let t173 = p.c4z + t168 + t169 + t170 + t171;
-    let t174 = t164 - p.c4x - t163 - t165 + t166;
-    let t175 = t165 - t166;
-    let t176 = t170 + t171;
-    let t177 = p.c4z + t170 + t171;
-    let t178 = t166 - p.c4x - t165;
-    let t179 = p.i4xx * t33 + p.i4xz * t22;
-    let t180 = p.i4xy * t33;
-    let t181 = p.i4yz * t22;
-    let t182 = p.i4xz * t33;
-    let t183 = t182 + p.i4zz * t22;
-    let t184 = t56 * t61 + t67 * t72;
-    let t185 = p.c5x + t51 * t61 + t66 * t72;
-    let t186 = p.c5z + t27 * t61 + t22 * t72;
-    let t187 = t67 * t186;
-    let t188 = t22 * t184;
-    let t189 = t187 - t188;
-    let t190 = t22 * t185 - t66 * t186;
-    let t191 = t66 * t184 - t67 * t185;
-    let t192 = p.o3x * t2 * t4 * t6;
-    let t193 = p.o3x * t3 * t5 * t6;
-    let t194 = p.o4x * t4 * t6;
-    let t195 = p.o4z * t5 * t6;
-    let t196 = p.o3x * t2 * t4 * t7;
-    let t197 = p.o3x * t3 * t5 * t7;
-    let t198 = p.o4x * t4 * t7;
-    let t199 = p.o4z * t5 * t7;
-    let t200 = p.o3x * t2 * t5 * t6;
-    let t201 = p.o3x * t3 * t4 * t6;
-    let t202 = p.o4x * t5 * t6;
-    let t203 = p.o4z * t4 * t6;
-    let t204 = p.c5z * t6;
-    let t205 = t200 + t201 + t202 + t203 + t204;
-    let t206 = p.o4x * t5 * t7;
-    let t207 = p.o4z * t4 * t7;
-    let t208 = p.c5z * t7;
-    let t209 = -p.o3x * t2 * t5 * t7 - p.o3x * t3 * t4 * t7 - t206 - t207 - t208;
-    let t210 = p.c5x * t6;
-    let t211 = t164 - p.o5x - t163 - t165 + t166 - t210;
-    let t212 = t202 + t203 + t204;
-    let t213 = -t206 - t207 - t208;
-    let t214 = t166 - p.o5x - t165 - t210;
-    let t215 = -p.o5x - t210;
-    let t216 = p.i5xy * t67;
-    let t217 = p.i5xx * t66 + t216 + p.i5xz * t22;
-    let t218 = p.i5xy * t66 + p.i5yy * t67 + p.i5yz * t22;
-    let t219 = p.i5xz * t66;
-    let t220 = p.i5yz * t67;
-    let t221 = p.i5zz * t22;
-    let t222 = t219 + t220 + t221;
-    let t223 = p.i5xy * t6;
-    let t224 = p.i5xx * t7 + t223;
-    let t225 = p.i5xy * t7;
-    let t226 = t225 + p.i5yy * t6;
-    let t227 = p.i5xz * t7;
-    let t228 = p.i5yz * t6;
-    let t229 = t227 + t228;
-    let t230 = t66 * t224;
-    let t231 = t67 * t226;
-    let t232 = t22 * t229;
-    let t233 = t7 * t224;
-    let t234 = t6 * t226;
-    let t235 = p.o6x * t7 * t7;
-    let t236 = p.o6x * t6 * t7 * t8;
-    let t237 = t112 * t117;
-    let t238 = p.o6x * t6 * t7 * t9;
-    let t239 = t127 * t132;
-    let t240 = t237 - t238 + t239;
-    let t241 = p.c6x + t51 * t117 + t235 + t66 * t132;
-    let t242 = p.c6y + t103 * t117 + t236 + t126 * t132;
-    let t243 = p.c6z + t237 - t238 + t239;
-    let t244 = t126 * t243 - t127 * t242;
-    let t245 = t127 * t241;
-    let t246 = t245 - t66 * t243;
-    let t247 = t66 * t242 - t126 * t241;
-    let t248 = t82 * t85;
-    let t249 = t91 * t94;
-    let t250 = t248 - t238 + t249;
-    let t251 = p.c6x + t235 + t41 * t85 + t44 * t94;
-    let t252 = p.c6y + t236 + t77 * t85 + t90 * t94;
-    let t253 = p.c6z - t238 + t248 + t249;
-    let t254 = t6 * t8 * t253 + t6 * t9 * t252;
-    let t255 = t6 * t9 * t251;
-    let t256 = -t255 - t7 * t253;
-    let t257 = t6 * t8 * t251;
-    let t258 = t7 * t252 - t257;
-    let t259 = p.c6y * t6 * t9;
-    let t260 = p.c6z * t6 * t8;
-    let t261 = t202 + t203 + t259 + t260;
-    let t262 = p.o4x * t4 * t9;
-    let t263 = p.o4x * t5 * t7 * t8;
-    let t264 = p.o4z * t4 * t7 * t8;
-    let t265 = p.o4z * t5 * t9;
-    let t266 = p.o5x * t9;
-    let t267 = p.o6x * t6 * t9;
-    let t268 = p.c6x * t6 * t9;
-    let t269 = p.c6z * t7;
-    let t270 = t265 - t262 - t263 - t264 - t266 - t267 - t268 - t269;
-    let t271 = p.o4x * t4 * t8;
-    let t272 = p.o4x * t5 * t7 * t9;
-    let t273 = p.o4z * t4 * t7 * t9;
-    let t274 = p.o4z * t5 * t8;
-    let t275 = p.o5x * t8;
-    let t276 = p.o6x * t6 * t8;
-    let t277 = p.c6x * t6 * t8;
-    let t278 = p.c6y * t7;
-    let t279 = t272 - t271 + t273 + t274 - t275 - t276 - t277 + t278;
-    let t280 = t259 + t260;
-    let t281 = -t266 - t267 - t268 - t269;
-    let t282 = t278 - t275 - t276 - t277;
-    let t283 = p.c6z * t9 - p.c6y * t8;
-    let t284 = p.o6x * t8;
-    let t285 = p.c6x * t8;
-    let t286 = t284 + t285;
-    let t287 = -p.o6x * t9 - p.c6x * t9;
-    let t288 = p.i6xx * t66;
-    let t289 = p.i6xy * t126;
-    let t290 = p.i6xz * t127;
-    let t291 = t288 + t289 + t290;
-    let t292 = p.i6yz * t127;
-    let t293 = p.i6xy * t66 + p.i6yy * t126 + t292;
-    let t294 = p.i6xz * t66 + p.i6yz * t126 + p.i6zz * t127;
-    let t295 = p.i6xx * t7;
-    let t296 = p.i6xy * t6 * t8;
-    let t297 = p.i6xz * t6 * t9;
-    let t298 = t295 + t296 - t297;
-    let t299 = p.i6yz * t6 * t9;
-    let t300 = p.i6xy * t7 + p.i6yy * t6 * t8 - t299;
-    let t301 = p.i6yz * t6 * t8;
-    let t302 = p.i6xz * t7 + t301 - p.i6zz * t6 * t9;
-    let t303 = p.i6xy * t9;
-    let t304 = p.i6xz * t8;
-    let t305 = t303 + t304;
-    let t306 = p.i6yz * t8;
-    let t307 = p.i6yy * t9 + t306;
-    let t308 = p.i6yz * t9;
-    let t309 = t308 + p.i6zz * t8;
-    let t310 = t66 * t298;
-    let t311 = t126 * t300;
-    let t312 = t127 * t302;
-    let t313 = t7 * t298;
-    let t314 = t6 * t8 * t300;
-    let t315 = t6 * t9 * t302;
-    let t316 = t7 * t305;
-    let t317 = t6 * t8 * t307;
-    let t318 = t6 * t9 * t309;
-    let t319 = p.i2yz * t0 - p.i2xy * t1
-        + p.m2 * (p.c2x * p.c2y * t1 - p.c2y * p.c2z * t0) + t148 + t149
-        + p.m3 * (t140 * t145 + t144 * t146) + t180 + t181
-        + p.m4 * (t156 * t173 + t162 * t174)
-        + p.m5 * (t189 * t205 + t190 * t209 + t191 * t211) + t230 + t231 + t232
-        + p.m6 * (t244 * t254 + t246 * t256 + t247 * t258) + t310 + t311 + t312;
-    let t320 = t148 + t149 + p.m3 * (p.c3z * t140 - p.c3x * t144) + t180 + t181
-        + p.m4 * (t156 * t177 + t162 * t178) + t230 + t231 + t232
-        + p.m5 * (t189 * t212 + t190 * t213 + t191 * t214) + t310 + t311 + t312
-        + p.m6 * (t244 * t261 + t246 * t270 + t247 * t279);
-    let t321 = t180 + t181 + p.m4 * (p.c4z * t156 - p.c4x * t162) + t230 + t231 + t232
-        + p.m5 * (p.c5z * t6 * t189 - p.c5z * t7 * t190 + t191 * t215) + t310 + t311
-        + t312 + p.m6 * (t244 * t280 + t246 * t281 + t247 * t282);
-    let t322 = t219 + t220 + t221 + p.m5 * p.c5x * t190
-        + p.m6 * (t244 * t283 + t246 * t286 + t247 * t287) + t66 * t305 + t126 * t307
-        + t127 * t309;
-    let t323 = t288 + t289 + t290 + p.m6 * (p.c6y * t247 - p.c6z * t246);
-    let t324 = p.m6 * p.c6y * p.c6y;
-    let t325 = p.m2 * t135 * (p.c2z * t0 - p.c2x * t1);
-    let t326 = t0 * t137;
-    let t327 = t1 * (-t138 - p.i2xx * t0);
-    let t328 = t1 * t139;
-    let t329 = t0 * (-t136 - p.i2zz * t1);
-    let t330 = t142 + t143;
-    let t331 = t140 * t330;
-    let t332 = p.c3x * t1 * t2;
-    let t333 = p.c3x * t0 * t3;
-    let t334 = p.c3z * t1 * t3;
-    let t335 = p.c3z * t0 * t2;
-    let t336 = t140 * t144;
-    let t337 = p.m3
-        * (2.0 * t331 + 2.0 * t141 * (t335 - t15 - t332 - t333 - t334) + 2.0 * t336);
-    let t338 = t11 - t10;
-    let t339 = t147 * t338;
-    let t340 = t14 * (t150 + p.i3xx * t338);
-    let t341 = t14 * t151;
-    let t342 = t12 * (p.i3xz * t338 + p.i3zz * t14);
-    let t343 = t158 + t159 + t160 - t161;
-    let t344 = t156 * t343;
-    let t345 = t33 * t154;
-    let t346 = t32 * t33;
-    let t347 = t36 - t15 - t34 - t35 - t37;
-    let t348 = t19 - t18 + t20 + t21;
-    let t349 = t38 * t348;
-    let t350 = t29 - t13 - t28 - t30 - t31;
-    let t351 = t155 * t348;
-    let t352 = t156 * t162;
-    let t353 = p.m4
-        * (2.0 * t344
-            + 2.0 * t157
-                * (t345 + t22 * (t346 + t22 * t347 + t349 + t33 * t350) - t351
-                    - t33 * (t152 + t153 + t27 * t347 + t22 * t350)) + 2.0 * t352);
-    let t354 = t179 * t348;
-    let t355 = t33 * (t182 + p.i4xx * t348);
-    let t356 = t33 * t183;
-    let t357 = t22 * (p.i4xz * t348 + p.i4zz * t33);
-    let t358 = t52 - t53 - t54 - t55;
-    let t359 = t186 * t358;
-    let t360 = t22 * t61;
-    let t361 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
-    let t362 = t33 * t72;
-    let t363 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
-    let t364 = t360 + t27 * t361 + t362 + t22 * t363;
-    let t365 = t33 * t184;
-    let t366 = t61 * t67;
-    let t367 = t72 * t358;
-    let t368 = t366 + t56 * t361 + t367 + t67 * t363;
-    let t369 = t359 + t67 * t364 - t365 - t22 * t368;
-    let t370 = t33 * t185;
-    let t371 = t61 * t66;
-    let t372 = t48 - t47 + t49 + t50;
-    let t373 = t72 * t372;
-    let t374 = t371 + t51 * t361 + t373 + t66 * t363;
-    let t375 = t186 * t372;
-    let t376 = t370 + t22 * t374 - t375 - t66 * t364;
-    let t377 = t184 * t372;
-    let t378 = t185 * t358;
-    let t379 = t377 + t66 * t368 - t378 - t67 * t374;
-    let t380 = p.m5 * (2.0 * t189 * t369 + 2.0 * t190 * t376 + 2.0 * t191 * t379);
-    let t381 = t217 * t372;
-    let t382 = t66 * (p.i5xx * t372 + p.i5xy * t358 + p.i5xz * t33);
-    let t383 = t218 * t358;
-    let t384 = t67 * (p.i5xy * t372 + p.i5yy * t358 + p.i5yz * t33);
-    let t385 = t33 * t222;
-    let t386 = p.i5xz * t372;
-    let t387 = p.i5yz * t358;
-    let t388 = p.i5zz * t33;
-    let t389 = t22 * (t386 + t387 + t388);
-    let t390 = t95 - t96 - t97 - t98 - t99 - t100 - t101 + t102;
-    let t391 = t243 * t390;
-    let t392 = t117 * t127;
-    let t393 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130
+    let t155 = t22 * t152 - t33 * t153;
+    let t156 = p.c4y * t0 * t2 * t5;
+    let t157 = p.c4y * t0 * t3 * t4;
+    let t158 = p.c4y * t1 * t2 * t4;
+    let t159 = p.c4y * t1 * t3 * t5;
+    let t160 = t159 - t156 - t157 - t158;
+    let t161 = p.o3x * t2 * t4;
+    let t162 = p.o3x * t3 * t5;
+    let t163 = p.o4x * t4;
+    let t164 = p.o4z * t5;
+    let t165 = t161 - t162 + t163 - t164;
+    let t166 = p.o3x * t2 * t5;
+    let t167 = p.o3x * t3 * t4;
+    let t168 = p.o4x * t5;
+    let t169 = p.o4z * t4;
+    let t170 = t166 + t167 + t168 + t169;
+    let t171 = p.c4z + t166 + t167 + t168 + t169;
+    let t172 = t162 - p.c4x - t161 - t163 + t164;
+    let t173 = t163 - t164;
+    let t174 = t168 + t169;
+    let t175 = p.c4z + t168 + t169;
+    let t176 = t164 - p.c4x - t163;
+    let t177 = p.i4xx * t33 + p.i4xz * t22;
+    let t178 = p.i4xy * t33;
+    let t179 = p.i4yz * t22;
+    let t180 = p.i4xz * t33;
+    let t181 = t180 + p.i4zz * t22;
+    let t182 = t56 * t61 + t67 * t72;
+    let t183 = p.c5x + t51 * t61 + t66 * t72;
+    let t184 = p.c5z + t27 * t61 + t22 * t72;
+    let t185 = t67 * t184;
+    let t186 = t22 * t182;
+    let t187 = t185 - t186;
+    let t188 = t22 * t183 - t66 * t184;
+    let t189 = t66 * t182 - t67 * t183;
+    let t190 = p.o3x * t2 * t4 * t6;
+    let t191 = p.o3x * t3 * t5 * t6;
+    let t192 = p.o4x * t4 * t6;
+    let t193 = p.o4z * t5 * t6;
+    let t194 = p.o3x * t2 * t4 * t7;
+    let t195 = p.o3x * t3 * t5 * t7;
+    let t196 = p.o4x * t4 * t7;
+    let t197 = p.o4z * t5 * t7;
+    let t198 = p.o3x * t2 * t5 * t6;
+    let t199 = p.o3x * t3 * t4 * t6;
+    let t200 = p.o4x * t5 * t6;
+    let t201 = p.o4z * t4 * t6;
+    let t202 = p.c5z * t6;
+    let t203 = t198 + t199 + t200 + t201 + t202;
+    let t204 = p.o4x * t5 * t7;
+    let t205 = p.o4z * t4 * t7;
+    let t206 = p.c5z * t7;
+    let t207 = -p.o3x * t2 * t5 * t7 - p.o3x * t3 * t4 * t7 - t204 - t205 - t206;
+    let t208 = p.c5x * t6;
+    let t209 = t162 - p.o5x - t161 - t163 + t164 - t208;
+    let t210 = t200 + t201 + t202;
+    let t211 = -t204 - t205 - t206;
+    let t212 = t164 - p.o5x - t163 - t208;
+    let t213 = -p.o5x - t208;
+    let t214 = p.i5xy * t67;
+    let t215 = p.i5xx * t66 + t214 + p.i5xz * t22;
+    let t216 = p.i5xy * t66 + p.i5yy * t67 + p.i5yz * t22;
+    let t217 = p.i5xz * t66;
+    let t218 = p.i5yz * t67;
+    let t219 = p.i5zz * t22;
+    let t220 = t217 + t218 + t219;
+    let t221 = p.i5xy * t6;
+    let t222 = p.i5xx * t7 + t221;
+    let t223 = p.i5xy * t7;
+    let t224 = t223 + p.i5yy * t6;
+    let t225 = p.i5xz * t7;
+    let t226 = p.i5yz * t6;
+    let t227 = t225 + t226;
+    let t228 = t66 * t222;
+    let t229 = t67 * t224;
+    let t230 = t22 * t227;
+    let t231 = t7 * t222;
+    let t232 = t6 * t224;
+    let t233 = p.o6x * t7 * t7;
+    let t234 = p.o6x * t6 * t7 * t8;
+    let t235 = t112 * t117;
+    let t236 = p.o6x * t6 * t7 * t9;
+    let t237 = t127 * t132;
+    let t238 = t235 - t236 + t237;
+    let t239 = p.c6x + t51 * t117 + t233 + t66 * t132;
+    let t240 = p.c6y + t103 * t117 + t234 + t126 * t132;
+    let t241 = p.c6z + t235 - t236 + t237;
+    let t242 = t126 * t241 - t127 * t240;
+    let t243 = t127 * t239;
+    let t244 = t243 - t66 * t241;
+    let t245 = t66 * t240 - t126 * t239;
+    let t246 = t82 * t85;
+    let t247 = t91 * t94;
+    let t248 = t246 - t236 + t247;
+    let t249 = p.c6x + t233 + t41 * t85 + t44 * t94;
+    let t250 = p.c6y + t234 + t77 * t85 + t90 * t94;
+    let t251 = p.c6z - t236 + t246 + t247;
+    let t252 = t6 * t8 * t251 + t6 * t9 * t250;
+    let t253 = t6 * t9 * t249;
+    let t254 = -t253 - t7 * t251;
+    let t255 = t6 * t8 * t249;
+    let t256 = t7 * t250 - t255;
+    let t257 = p.c6y * t6 * t9;
+    let t258 = p.c6z * t6 * t8;
+    let t259 = t200 + t201 + t257 + t258;
+    let t260 = p.o4x * t4 * t9;
+    let t261 = p.o4x * t5 * t7 * t8;
+    let t262 = p.o4z * t4 * t7 * t8;
+    let t263 = p.o4z * t5 * t9;
+    let t264 = p.o5x * t9;
+    let t265 = p.o6x * t6 * t9;
+    let t266 = p.c6x * t6 * t9;
+    let t267 = p.c6z * t7;
+    let t268 = t263 - t260 - t261 - t262 - t264 - t265 - t266 - t267;
+    let t269 = p.o4x * t4 * t8;
+    let t270 = p.o4x * t5 * t7 * t9;
+    let t271 = p.o4z * t4 * t7 * t9;
+    let t272 = p.o4z * t5 * t8;
+    let t273 = p.o5x * t8;
+    let t274 = p.o6x * t6 * t8;
+    let t275 = p.c6x * t6 * t8;
+    let t276 = p.c6y * t7;
+    let t277 = t270 - t269 + t271 + t272 - t273 - t274 - t275 + t276;
+    let t278 = t257 + t258;
+    let t279 = -t264 - t265 - t266 - t267;
+    let t280 = t276 - t273 - t274 - t275;
+    let t281 = p.o6x + p.c6x;
+    let t282 = p.c6z * t9;
+    let t283 = p.c6y * t8;
+    let t284 = t282 - t283;
+    let t285 = p.o6x * t8;
+    let t286 = p.c6x * t8;
+    let t287 = t285 + t286;
+    let t288 = -p.o6x * t9 - p.c6x * t9;
+    let t289 = p.i6xx * t66;
+    let t290 = p.i6xy * t126;
+    let t291 = p.i6xz * t127;
+    let t292 = t289 + t290 + t291;
+    let t293 = p.i6yz * t127;
+    let t294 = p.i6xy * t66 + p.i6yy * t126 + t293;
+    let t295 = p.i6xz * t66 + p.i6yz * t126 + p.i6zz * t127;
+    let t296 = p.i6xx * t7;
+    let t297 = p.i6xy * t6 * t8;
+    let t298 = p.i6xz * t6 * t9;
+    let t299 = t296 + t297 - t298;
+    let t300 = p.i6yz * t6 * t9;
+    let t301 = p.i6xy * t7 + p.i6yy * t6 * t8 - t300;
+    let t302 = p.i6yz * t6 * t8;
+    let t303 = p.i6xz * t7 + t302 - p.i6zz * t6 * t9;
+    let t304 = p.i6xy * t9;
+    let t305 = p.i6xz * t8;
+    let t306 = t304 + t305;
+    let t307 = p.i6yz * t8;
+    let t308 = p.i6yy * t9 + t307;
+    let t309 = p.i6yz * t9;
+    let t310 = t309 + p.i6zz * t8;
+    let t311 = t66 * t299;
+    let t312 = t126 * t301;
+    let t313 = t127 * t303;
+    let t314 = t7 * t299;
+    let t315 = t6 * t8 * t301;
+    let t316 = t6 * t9 * t303;
+    let t317 = t7 * t306;
+    let t318 = t6 * t8 * t308;
+    let t319 = t6 * t9 * t310;
+    let t320 = p.c6z * p.c6z;
+    let t321 = p.c6y * p.c6y;
+    let t322 = p.c6y * t9;
+    let t323 = p.c6z * t8;
+    let t324 = -t322 - t323;
+    let t325 = t283 - t282;
+    let t326 = -p.o6x - p.c6x;
+    let t327 = t322 + t323;
+    let t328 = p.i6xy * t8;
+    let t329 = p.i6xz * t9;
+    let t330 = p.m4 * p.c4x;
+    let t331 = p.m4 * p.c4z;
+    let t332 = p.m5 * p.c5z;
+    let t333 = p.m6 * t324 - t331 - t332;
+    let t334 = -p.m4 - p.m5 - p.m6;
+    let t335 = p.m3 * p.c3x;
+    let t336 = p.i6yy - p.i6zz + p.m6 * (t320 - t321);
+    let t337 = p.i6yz - p.m6 * p.c6y * p.c6z;
+    let t338 = t328 - t329;
+    let t339 = t7 * t338;
+    let t340 = p.i6xx * t6;
+    let t341 = t9 * t336 + 2.0 * t8 * t337;
+    let t342 = p.m5 * p.c5x;
+    let t343 = p.m2 * t133 * (p.c2z * t0 - p.c2x * t1);
+    let t344 = t0 * t135;
+    let t345 = t1 * (-t136 - p.i2xx * t0);
+    let t346 = t1 * t137;
+    let t347 = t0 * (-t134 - p.i2zz * t1);
+    let t348 = t140 + t141;
+    let t349 = t138 * t348;
+    let t350 = p.c3x * t1 * t2;
+    let t351 = p.c3x * t0 * t3;
+    let t352 = p.c3z * t1 * t3;
+    let t353 = p.c3z * t0 * t2;
+    let t354 = t138 * t142;
+    let t355 = p.m3
+        * (2.0 * t349 + 2.0 * t139 * (t353 - t15 - t350 - t351 - t352) + 2.0 * t354);
+    let t356 = t11 - t10;
+    let t357 = t145 * t356;
+    let t358 = t14 * (t148 + p.i3xx * t356);
+    let t359 = t14 * t149;
+    let t360 = t12 * (p.i3xz * t356 + p.i3zz * t14);
+    let t361 = t156 + t157 + t158 - t159;
+    let t362 = t154 * t361;
+    let t363 = t33 * t152;
+    let t364 = t32 * t33;
+    let t365 = t36 - t15 - t34 - t35 - t37;
+    let t366 = t19 - t18 + t20 + t21;
+    let t367 = t38 * t366;
+    let t368 = t29 - t13 - t28 - t30 - t31;
+    let t369 = t153 * t366;
+    let t370 = t154 * t160;
+    let t371 = p.m4
+        * (2.0 * t362
+            + 2.0 * t155
+                * (t363 + t22 * (t364 + t22 * t365 + t367 + t33 * t368) - t369
+                    - t33 * (t150 + t151 + t27 * t365 + t22 * t368)) + 2.0 * t370);
+    let t372 = t177 * t366;
+    let t373 = t33 * (t180 + p.i4xx * t366);
+    let t374 = t33 * t181;
+    let t375 = t22 * (p.i4xz * t366 + p.i4zz * t33);
+    let t376 = t52 - t53 - t54 - t55;
+    let t377 = t184 * t376;
+    let t378 = t22 * t61;
+    let t379 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
+    let t380 = t33 * t72;
+    let t381 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
+    let t382 = t378 + t27 * t379 + t380 + t22 * t381;
+    let t383 = t33 * t182;
+    let t384 = t61 * t67;
+    let t385 = t72 * t376;
+    let t386 = t384 + t56 * t379 + t385 + t67 * t381;
+    let t387 = t377 + t67 * t382 - t383 - t22 * t386;
+    let t388 = t33 * t183;
+    let t389 = t61 * t66;
+    let t390 = t48 - t47 + t49 + t50;
+    let t391 = t72 * t390;
+    let t392 = t389 + t51 * t379 + t391 + t66 * t381;
+    let t393 = t184 * t390;
+    let t394 = t388 + t22 * t392 - t393 - t66 * t382;
+    let t395 = t182 * t390;
+    let t396 = t183 * t376;
+    let t397 = t395 + t66 * t386 - t396 - t67 * t392;
+    let t398 = p.m5 * (2.0 * t187 * t387 + 2.0 * t188 * t394 + 2.0 * t189 * t397);
+    let t399 = t215 * t390;
+    let t400 = t66 * (p.i5xx * t390 + p.i5xy * t376 + p.i5xz * t33);
+    let t401 = t216 * t376;
+    let t402 = t67 * (p.i5xy * t390 + p.i5yy * t376 + p.i5yz * t33);
+    let t403 = t33 * t220;
+    let t404 = p.i5xz * t390;
+    let t405 = p.i5yz * t376;
+    let t406 = p.i5zz * t33;
+    let t407 = t22 * (t404 + t405 + t406);
+    let t408 = t95 - t96 - t97 - t98 - t99 - t100 - t101 + t102;
+    let t409 = t241 * t408;
+    let t410 = t117 * t127;
+    let t411 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130
         + t131;
-    let t394 = t107 - t104 - t105 - t106 - t108 + t109 + t110 + t111;
-    let t395 = t132 * t394;
-    let t396 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115
+    let t412 = t107 - t104 - t105 - t106 - t108 + t109 + t110 + t111;
+    let t413 = t132 * t412;
+    let t414 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115
         + t116;
-    let t397 = t392 + t112 * t393 + t395 + t127 * t396;
-    let t398 = t242 * t394;
-    let t399 = t117 * t126;
-    let t400 = t132 * t390;
-    let t401 = t399 + t103 * t393 + t400 + t126 * t396;
-    let t402 = t391 + t126 * t397 - t398 - t127 * t401;
-    let t403 = t241 * t394;
-    let t404 = t66 * t117;
-    let t405 = t132 * t372;
-    let t406 = t404 + t51 * t393 + t405 + t66 * t396;
-    let t407 = t243 * t372;
-    let t408 = t403 + t127 * t406 - t407 - t66 * t397;
-    let t409 = t242 * t372;
-    let t410 = t241 * t390;
-    let t411 = t409 + t66 * t401 - t410 - t126 * t406;
-    let t412 = p.m6 * (2.0 * t244 * t402 + 2.0 * t246 * t408 + 2.0 * t247 * t411);
-    let t413 = t291 * t372;
-    let t414 = p.i6xx * t372;
-    let t415 = p.i6xy * t390;
-    let t416 = p.i6xz * t394;
-    let t417 = t66 * (t414 + t415 + t416);
-    let t418 = t293 * t390;
-    let t419 = t126 * (p.i6xy * t372 + p.i6yy * t390 + p.i6yz * t394);
-    let t420 = t294 * t394;
-    let t421 = t127 * (p.i6xz * t372 + p.i6yz * t390 + p.i6zz * t394);
-    let t422 = p.m3
-        * (2.0 * t331 + 2.0 * t336 + 2.0 * t141 * (t335 - t332 - t333 - t334));
-    let t423 = t36 - t34 - t35 - t37;
-    let t424 = t29 - t28 - t30 - t31;
-    let t425 = p.m4
-        * (2.0 * t344 + 2.0 * t352
-            + 2.0 * t157
-                * (t345 - t351 + t22 * (t346 + t349 + t22 * t423 + t33 * t424)
-                    - t33 * (t152 + t153 + t27 * t423 + t22 * t424)));
-    let t426 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
-    let t427 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
-    let t428 = t360 + t362 + t27 * t426 + t22 * t427;
-    let t429 = t366 + t367 + t56 * t426 + t67 * t427;
-    let t430 = t359 - t365 + t67 * t428 - t22 * t429;
-    let t431 = t371 + t373 + t51 * t426 + t66 * t427;
-    let t432 = t370 - t375 + t22 * t431 - t66 * t428;
-    let t433 = t377 - t378 + t66 * t429 - t67 * t431;
-    let t434 = p.m5 * (2.0 * t189 * t430 + 2.0 * t190 * t432 + 2.0 * t191 * t433);
-    let t435 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130 + t131;
-    let t436 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115 + t116;
-    let t437 = t392 + t395 + t112 * t435 + t127 * t436;
-    let t438 = t399 + t400 + t103 * t435 + t126 * t436;
-    let t439 = t391 - t398 + t126 * t437 - t127 * t438;
-    let t440 = t404 + t405 + t51 * t435 + t66 * t436;
-    let t441 = t403 - t407 + t127 * t440 - t66 * t437;
-    let t442 = t409 - t410 + t66 * t438 - t126 * t440;
-    let t443 = p.m6 * (2.0 * t244 * t439 + 2.0 * t246 * t441 + 2.0 * t247 * t442);
-    let t444 = p.m4
-        * (2.0 * t344 + 2.0 * t352
-            + 2.0 * t157 * (t345 - t351 + t22 * (t346 + t349) - t33 * (t152 + t153)));
-    let t445 = t71 - t68 - t69 - t70;
-    let t446 = t58 - t57 + t59 + t60;
-    let t447 = t360 + t362 + t27 * t445 + t22 * t446;
-    let t448 = t366 + t367 + t56 * t445 + t67 * t446;
-    let t449 = t359 - t365 + t67 * t447 - t22 * t448;
-    let t450 = t371 + t373 + t51 * t445 + t66 * t446;
-    let t451 = t370 - t375 + t22 * t450 - t66 * t447;
-    let t452 = t377 - t378 + t66 * t448 - t67 * t450;
-    let t453 = p.m5 * (2.0 * t189 * t449 + 2.0 * t190 * t451 + 2.0 * t191 * t452);
-    let t454 = t71 - t68 - t69 - t70 - t128 - t129 - t130 + t131;
-    let t455 = t58 - t57 + t59 + t60 - t113 + t114 + t115 + t116;
-    let t456 = t392 + t395 + t112 * t454 + t127 * t455;
-    let t457 = t399 + t400 + t103 * t454 + t126 * t455;
-    let t458 = t391 - t398 + t126 * t456 - t127 * t457;
-    let t459 = t404 + t405 + t51 * t454 + t66 * t455;
-    let t460 = t403 - t407 + t127 * t459 - t66 * t456;
-    let t461 = t409 - t410 + t66 * t457 - t126 * t459;
-    let t462 = p.m6 * (2.0 * t244 * t458 + 2.0 * t246 * t460 + 2.0 * t247 * t461);
-    let t463 = t62 + t63 + t64 - t65;
-    let t464 = t61 * t372 + t72 * t463;
-    let t465 = t186 * t463 - t22 * t464;
-    let t466 = t188 - t187;
-    let t467 = t66 * t464 - t185 * t463;
-    let t468 = p.m5 * (2.0 * t189 * t465 + 2.0 * t190 * t466 + 2.0 * t191 * t467);
-    let t469 = t67 * t217;
-    let t470 = t66 * (p.i5xx * t67 + p.i5xy * t463);
-    let t471 = t218 * t463;
-    let t472 = t67 * (t216 + p.i5yy * t463);
-    let t473 = p.i5xz * t67;
-    let t474 = p.i5yz * t463;
-    let t475 = t22 * (t473 + t474);
-    let t476 = t0 * t2 * t5 * t6 * t8 + t0 * t3 * t4 * t6 * t8 + t1 * t2 * t4 * t6 * t8
+    let t415 = t410 + t112 * t411 + t413 + t127 * t414;
+    let t416 = t240 * t412;
+    let t417 = t117 * t126;
+    let t418 = t132 * t408;
+    let t419 = t417 + t103 * t411 + t418 + t126 * t414;
+    let t420 = t409 + t126 * t415 - t416 - t127 * t419;
+    let t421 = t239 * t412;
+    let t422 = t66 * t117;
+    let t423 = t132 * t390;
+    let t424 = t422 + t51 * t411 + t423 + t66 * t414;
+    let t425 = t241 * t390;
+    let t426 = t421 + t127 * t424 - t425 - t66 * t415;
+    let t427 = t240 * t390;
+    let t428 = t239 * t408;
+    let t429 = t427 + t66 * t419 - t428 - t126 * t424;
+    let t430 = p.m6 * (2.0 * t242 * t420 + 2.0 * t244 * t426 + 2.0 * t245 * t429);
+    let t431 = t292 * t390;
+    let t432 = p.i6xx * t390;
+    let t433 = p.i6xy * t408;
+    let t434 = p.i6xz * t412;
+    let t435 = t66 * (t432 + t433 + t434);
+    let t436 = t294 * t408;
+    let t437 = t126 * (p.i6xy * t390 + p.i6yy * t408 + p.i6yz * t412);
+    let t438 = t295 * t412;
+    let t439 = t127 * (p.i6xz * t390 + p.i6yz * t408 + p.i6zz * t412);
+    let t440 = p.m3
+        * (2.0 * t349 + 2.0 * t354 + 2.0 * t139 * (t353 - t350 - t351 - t352));
+    let t441 = t36 - t34 - t35 - t37;
+    let t442 = t29 - t28 - t30 - t31;
+    let t443 = p.m4
+        * (2.0 * t362 + 2.0 * t370
+            + 2.0 * t155
+                * (t363 - t369 + t22 * (t364 + t367 + t22 * t441 + t33 * t442)
+                    - t33 * (t150 + t151 + t27 * t441 + t22 * t442)));
+    let t444 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
+    let t445 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
+    let t446 = t378 + t380 + t27 * t444 + t22 * t445;
+    let t447 = t384 + t385 + t56 * t444 + t67 * t445;
+    let t448 = t377 - t383 + t67 * t446 - t22 * t447;
+    let t449 = t389 + t391 + t51 * t444 + t66 * t445;
+    let t450 = t388 - t393 + t22 * t449 - t66 * t446;
+    let t451 = t395 - t396 + t66 * t447 - t67 * t449;
+    let t452 = p.m5 * (2.0 * t187 * t448 + 2.0 * t188 * t450 + 2.0 * t189 * t451);
+    let t453 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130 + t131;
+    let t454 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115 + t116;
+    let t455 = t410 + t413 + t112 * t453 + t127 * t454;
+    let t456 = t417 + t418 + t103 * t453 + t126 * t454;
+    let t457 = t409 - t416 + t126 * t455 - t127 * t456;
+    let t458 = t422 + t423 + t51 * t453 + t66 * t454;
+    let t459 = t421 - t425 + t127 * t458 - t66 * t455;
+    let t460 = t427 - t428 + t66 * t456 - t126 * t458;
+    let t461 = p.m6 * (2.0 * t242 * t457 + 2.0 * t244 * t459 + 2.0 * t245 * t460);
+    let t462 = p.m4
+        * (2.0 * t362 + 2.0 * t370
+            + 2.0 * t155 * (t363 - t369 + t22 * (t364 + t367) - t33 * (t150 + t151)));
+    let t463 = t71 - t68 - t69 - t70;
+    let t464 = t58 - t57 + t59 + t60;
+    let t465 = t378 + t380 + t27 * t463 + t22 * t464;
+    let t466 = t384 + t385 + t56 * t463 + t67 * t464;
+    let t467 = t377 - t383 + t67 * t465 - t22 * t466;
+    let t468 = t389 + t391 + t51 * t463 + t66 * t464;
+    let t469 = t388 - t393 + t22 * t468 - t66 * t465;
+    let t470 = t395 - t396 + t66 * t466 - t67 * t468;
+    let t471 = p.m5 * (2.0 * t187 * t467 + 2.0 * t188 * t469 + 2.0 * t189 * t470);
+    let t472 = t71 - t68 - t69 - t70 - t128 - t129 - t130 + t131;
+    let t473 = t58 - t57 + t59 + t60 - t113 + t114 + t115 + t116;
+    let t474 = t410 + t413 + t112 * t472 + t127 * t473;
+    let t475 = t417 + t418 + t103 * t472 + t126 * t473;
+    let t476 = t409 - t416 + t126 * t474 - t127 * t475;
+    let t477 = t422 + t423 + t51 * t472 + t66 * t473;
+    let t478 = t421 - t425 + t127 * t477 - t66 * t474;
+    let t479 = t427 - t428 + t66 * t475 - t126 * t477;
+    let t480 = p.m6 * (2.0 * t242 * t476 + 2.0 * t244 * t478 + 2.0 * t245 * t479);
+    let t481 = t62 + t63 + t64 - t65;
+    let t482 = t61 * t390 + t72 * t481;
+    let t483 = t184 * t481 - t22 * t482;
+    let t484 = t186 - t185;
+    let t485 = t66 * t482 - t183 * t481;
+    let t486 = p.m5 * (2.0 * t187 * t483 + 2.0 * t188 * t484 + 2.0 * t189 * t485);
+    let t487 = t67 * t215;
+    let t488 = t66 * (p.i5xx * t67 + p.i5xy * t481);
+    let t489 = t216 * t481;
+    let t490 = t67 * (t214 + p.i5yy * t481);
+    let t491 = p.i5xz * t67;
+    let t492 = p.i5yz * t481;
+    let t493 = t22 * (t491 + t492);
+    let t494 = t0 * t2 * t5 * t6 * t8 + t0 * t3 * t4 * t6 * t8 + t1 * t2 * t4 * t6 * t8
         - t1 * t3 * t5 * t6 * t8;
-    let t477 = p.o6x * t0 * t3 * t5 * t7 - p.o6x * t0 * t2 * t4 * t7
+    let t495 = p.o6x * t0 * t3 * t5 * t7 - p.o6x * t0 * t2 * t4 * t7
         + p.o6x * t1 * t2 * t5 * t7 + p.o6x * t1 * t3 * t4 * t7;
-    let t478 = p.o6x * t7 * t7 * t9;
-    let t479 = p.o6x * t6 * t6 * t9;
-    let t480 = t1 * t3 * t5 * t6 * t9 - t0 * t2 * t5 * t6 * t9 - t0 * t3 * t4 * t6 * t9
+    let t496 = p.o6x * t7 * t7 * t9;
+    let t497 = p.o6x * t6 * t6 * t9;
+    let t498 = t1 * t3 * t5 * t6 * t9 - t0 * t2 * t5 * t6 * t9 - t0 * t3 * t4 * t6 * t9
         - t1 * t2 * t4 * t6 * t9;
-    let t481 = p.o6x * t0 * t2 * t5 * t7;
-    let t482 = p.o6x * t0 * t3 * t4 * t7;
-    let t483 = p.o6x * t1 * t2 * t4 * t7;
-    let t484 = p.o6x * t1 * t3 * t5 * t7;
-    let t485 = t481 + t482 + t483 - t484;
-    let t486 = t117
+    let t499 = p.o6x * t0 * t2 * t5 * t7 + p.o6x * t0 * t3 * t4 * t7
+        + p.o6x * t1 * t2 * t4 * t7 - p.o6x * t1 * t3 * t5 * t7;
+    let t500 = t117
         * (t0 * t2 * t4 * t6 * t9 - t0 * t3 * t5 * t6 * t9 - t1 * t2 * t5 * t6 * t9
-            - t1 * t3 * t4 * t6 * t9) + t112 * t477 + t478 - t479 + t132 * t480
-        + t127 * t485;
-    let t487 = p.o6x * t7 * t7 * t8;
-    let t488 = p.o6x * t6 * t6 * t8;
-    let t489 = t117
+            - t1 * t3 * t4 * t6 * t9) + t112 * t495 + t496 - t497 + t132 * t498
+        + t127 * t499;
+    let t501 = p.o6x * t7 * t7 * t8;
+    let t502 = p.o6x * t6 * t6 * t8;
+    let t503 = t117
         * (t0 * t3 * t5 * t6 * t8 - t0 * t2 * t4 * t6 * t8 + t1 * t2 * t5 * t6 * t8
-            + t1 * t3 * t4 * t6 * t8) + t103 * t477 - t487 + t488 + t132 * t476
-        + t126 * t485;
-    let t490 = t243 * t476 + t126 * t486 - t242 * t480 - t127 * t489;
-    let t491 = p.o6x * t6 * t7;
-    let t492 = t56 * t117 + t51 * t477 + 2.0 * t491 + t67 * t132 + t66 * t485;
-    let t493 = t241 * t480 + t127 * t492 - t67 * t243 - t66 * t486;
-    let t494 = t67 * t242 + t66 * t489 - t241 * t476 - t126 * t492;
-    let t495 = p.m6 * (2.0 * t244 * t490 + 2.0 * t246 * t493 + 2.0 * t247 * t494);
-    let t496 = t67 * t291;
-    let t497 = p.i6xx * t67;
-    let t498 = p.i6xy * t476;
-    let t499 = p.i6xz * t480;
-    let t500 = t66 * (t497 + t498 + t499);
-    let t501 = t293 * t476;
-    let t502 = t126 * (p.i6xy * t67 + p.i6yy * t476 + p.i6yz * t480);
-    let t503 = t294 * t480;
-    let t504 = t127 * (p.i6xz * t67 + p.i6yz * t476 + p.i6zz * t480);
-    let t505 = t121 - t118 - t119 - t120 - t122 + t123 + t124 + t125;
-    let t506 = t117 * t390 - t236 + t132 * t505;
-    let t507 = t127 * t243 + t126 * t506 - t242 * t505 - t127 * t240;
-    let t508 = t241 * t505 - t66 * t506;
-    let t509 = t66 * t240 - t245;
-    let t510 = p.m6 * (2.0 * t244 * t507 + 2.0 * t246 * t508 + 2.0 * t247 * t509);
-    let t511 = p.i6xy * t127;
-    let t512 = p.i6xz * t505;
-    let t513 = t66 * (t511 + t512);
-    let t514 = t127 * t293;
-    let t515 = t126 * (p.i6yy * t127 + p.i6yz * t505);
-    let t516 = t294 * t505;
-    let t517 = t127 * (t292 + p.i6zz * t505);
-    let t518 = p.i3xy * t338;
-    let t519 = p.i3yz * t14;
-    let t520 = t145 * t330;
-    let t521 = t140 * t146;
-    let t522 = p.i4xy * t348;
-    let t523 = p.i4yz * t33;
-    let t524 = t173 * t343;
-    let t525 = t156 * t174;
-    let t526 = t224 * t372;
-    let t527 = t226 * t358;
-    let t528 = t33 * t229;
-    let t529 = t298 * t372;
-    let t530 = t300 * t390;
-    let t531 = t302 * t394;
-    let t532 = p.m3 * (t520 + t521 + p.o3x * t2 * t140 + p.o3x * t3 * t144);
-    let t533 = t163 - t164;
-    let t534 = t168 + t169;
-    let t535 = p.m4 * (t524 + t525 + t156 * t533 + t162 * t534);
-    let t536 = t192 - t193;
-    let t537 = t197 - t196;
-    let t538 = p.m5
-        * (t205 * t430 + t189 * t536 + t209 * t432 + t190 * t537 + t211 * t433
-            + t191 * t534);
-    let t539 = t85 * t91;
-    let t540 = t94 * (t81 - t78 - t79 - t80);
-    let t541 = t43 - t16 - t17 - t42 - t83 + t84;
-    let t542 = t539 + t82 * t94 + t540 + t91 * t541;
-    let t543 = t85 * t90;
-    let t544 = t73 - t74 - t75 - t76;
-    let t545 = t94 * t544;
-    let t546 = t543 + t77 * t94 + t545 + t90 * t541;
-    let t547 = t6 * t8 * t542 + t6 * t9 * t546;
-    let t548 = t44 * t85;
-    let t549 = t94 * (t40 - t39);
-    let t550 = t548 + t41 * t94 + t549 + t44 * t541;
-    let t551 = -t6 * t9 * t550 - t7 * t542;
-    let t552 = t7 * t546 - t6 * t8 * t550;
-    let t553 = p.m6
-        * (t254 * t439 + t244 * t547 + t256 * t441 + t246 * t551 + t258 * t442
-            + t247 * t552);
-    let t554 = p.m4 * (t524 + t525 + t156 * t167 + t162 * t172);
-    let t555 = t192 - t193 + t194 - t195;
-    let t556 = t197 - t196 - t198 + t199;
-    let t557 = p.m5
-        * (t205 * t449 + t189 * t555 + t209 * t451 + t190 * t556 + t211 * t452
-            + t172 * t191);
-    let t558 = -t45 - t46 - t92 - t93;
-    let t559 = t43 - t42 - t83 + t84;
-    let t560 = t539 + t540 + t82 * t558 + t91 * t559;
-    let t561 = t543 + t545 + t77 * t558 + t90 * t559;
-    let t562 = t6 * t8 * t560 + t6 * t9 * t561;
-    let t563 = t548 + t549 + t41 * t558 + t44 * t559;
-    let t564 = -t6 * t9 * t563 - t7 * t560;
-    let t565 = t7 * t561 - t6 * t8 * t563;
-    let t566 = p.m6
-        * (t254 * t458 + t244 * t562 + t256 * t460 + t246 * t564 + t258 * t461
-            + t247 * t565);
-    let t567 = -t200 - t201 - t202 - t203 - t204;
-    let t568 = p.c5x * t7 * t191;
-    let t569 = p.m5
-        * (t205 * t465 + t189 * t209 + t209 * t466 + t190 * t567 + t211 * t467 + t568);
-    let t570 = t67 * t224;
-    let t571 = p.i5xx * t6 - t225;
-    let t572 = t66 * t571;
-    let t573 = t226 * t463;
-    let t574 = t223 - p.i5yy * t7;
-    let t575 = t67 * t574;
-    let t576 = p.i5xz * t6;
-    let t577 = p.i5yz * t7;
-    let t578 = t22 * (t576 - t577);
-    let t579 = p.o6x * t3 * t5 * t7 - p.o6x * t2 * t4 * t7;
-    let t580 = p.o6x * t2 * t5 * t7 + p.o6x * t3 * t4 * t7;
-    let t581 = t478 - t479 + t85 * (t2 * t4 * t6 * t9 - t3 * t5 * t6 * t9) + t82 * t579
-        + t94 * (-t2 * t5 * t6 * t9 - t3 * t4 * t6 * t9) + t91 * t580;
-    let t582 = t488 - t487 + t85 * (t3 * t5 * t6 * t8 - t2 * t4 * t6 * t8) + t77 * t579
-        + t94 * (t2 * t5 * t6 * t8 + t3 * t4 * t6 * t8) + t90 * t580;
-    let t583 = t6 * t8 * t581 - t7 * t8 * t253 - t7 * t9 * t252 + t6 * t9 * t582;
-    let t584 = 2.0 * t491 + (t3 * t5 * t7 - t2 * t4 * t7) * t85 + t41 * t579
-        + (t3 * t4 * t7 + t2 * t5 * t7) * t94 + t44 * t580;
-    let t585 = t7 * t9 * t251 - t6 * t9 * t584 - t6 * t253 - t7 * t581;
-    let t586 = t6 * t252 + t7 * t582 + t7 * t8 * t251 - t6 * t8 * t584;
-    let t587 = p.m6
-        * (t254 * t490 + t244 * t583 + t256 * t493 + t246 * t585 + t258 * t494
-            + t247 * t586);
-    let t588 = t67 * t298;
-    let t589 = p.i6xx * t6;
-    let t590 = p.i6xy * t7 * t8;
-    let t591 = p.i6xz * t7 * t9;
-    let t592 = t589 - t590 + t591;
-    let t593 = t66 * t592;
-    let t594 = t300 * t476;
-    let t595 = p.i6xy * t6 - p.i6yy * t7 * t8 + p.i6yz * t7 * t9;
-    let t596 = t126 * t595;
-    let t597 = t302 * t480;
-    let t598 = p.i6xz * t6 - p.i6yz * t7 * t8 + p.i6zz * t7 * t9;
-    let t599 = t127 * t598;
-    let t600 = t85 * t544 - t236 + t94 * (t89 - t86 - t87 - t88);
-    let t601 = t6 * t8 * t600 - t6 * t9 * t253 + t6 * t8 * t252 + t6 * t9 * t250;
-    let t602 = -t257 - t7 * t600;
-    let t603 = t255 + t7 * t250;
-    let t604 = p.m6
-        * (t254 * t507 + t244 * t601 + t256 * t508 + t246 * t602 + t258 * t509
-            + t247 * t603);
-    let t605 = p.i6xy * t6 * t9;
-    let t606 = p.i6xz * t6 * t8;
-    let t607 = -t605 - t606;
-    let t608 = t66 * t607;
-    let t609 = t127 * t300;
-    let t610 = -t301 - p.i6yy * t6 * t9;
-    let t611 = t126 * t610;
-    let t612 = t302 * t505;
-    let t613 = -t299 - p.i6zz * t6 * t8;
-    let t614 = t127 * t613;
-    let t615 = p.m3 * (p.c3z * t330 - p.c3x * t140);
-    let t616 = t177 * t343;
-    let t617 = t156 * t178;
-    let t618 = p.m4 * (t616 + t617);
-    let t619 = p.m5 * (t212 * t369 + t213 * t376 + t214 * t379);
-    let t620 = p.m6 * (t261 * t402 + t270 * t408 + t279 * t411);
-    let t621 = p.m4 * (t616 + t617 + t156 * t175 + t162 * t176);
-    let t622 = t194 - t195;
-    let t623 = t199 - t198;
-    let t624 = p.m5
-        * (t212 * t449 + t189 * t622 + t213 * t451 + t190 * t623 + t214 * t452
-            + t176 * t191);
-    let t625 = p.o4x * t5 * t9 - p.o4x * t4 * t7 * t8 + p.o4z * t4 * t9
+            + t1 * t3 * t4 * t6 * t8) + t103 * t495 - t501 + t502 + t132 * t494
+        + t126 * t499;
+    let t504 = t241 * t494 + t126 * t500 - t240 * t498 - t127 * t503;
+    let t505 = p.o6x * t6 * t7;
+    let t506 = t56 * t117 + t51 * t495 + 2.0 * t505 + t67 * t132 + t66 * t499;
+    let t507 = t239 * t498 + t127 * t506 - t67 * t241 - t66 * t500;
+    let t508 = t67 * t240 + t66 * t503 - t239 * t494 - t126 * t506;
+    let t509 = p.m6 * (2.0 * t242 * t504 + 2.0 * t244 * t507 + 2.0 * t245 * t508);
+    let t510 = t67 * t292;
+    let t511 = p.i6xx * t67;
+    let t512 = p.i6xy * t494;
+    let t513 = p.i6xz * t498;
+    let t514 = t66 * (t511 + t512 + t513);
+    let t515 = t294 * t494;
+    let t516 = t126 * (p.i6xy * t67 + p.i6yy * t494 + p.i6yz * t498);
+    let t517 = t295 * t498;
+    let t518 = t127 * (p.i6xz * t67 + p.i6yz * t494 + p.i6zz * t498);
+    let t519 = t121 - t118 - t119 - t120 - t122 + t123 + t124 + t125;
+    let t520 = t117 * t408 - t234 + t132 * t519;
+    let t521 = t127 * t241 + t126 * t520 - t240 * t519 - t127 * t238;
+    let t522 = t239 * t519 - t66 * t520;
+    let t523 = t66 * t238 - t243;
+    let t524 = p.m6 * (2.0 * t242 * t521 + 2.0 * t244 * t522 + 2.0 * t245 * t523);
+    let t525 = p.i6xy * t127;
+    let t526 = p.i6xz * t519;
+    let t527 = t66 * (t525 + t526);
+    let t528 = t127 * t294;
+    let t529 = t126 * (p.i6yy * t127 + p.i6yz * t519);
+    let t530 = t295 * t519;
+    let t531 = t127 * (t293 + p.i6zz * t519);
+    let t532 = p.i3xy * t356;
+    let t533 = p.i3yz * t14;
+    let t534 = t143 * t348;
+    let t535 = t138 * t144;
+    let t536 = p.i4xy * t366;
+    let t537 = p.i4yz * t33;
+    let t538 = t171 * t361;
+    let t539 = t154 * t172;
+    let t540 = t222 * t390;
+    let t541 = t224 * t376;
+    let t542 = t33 * t227;
+    let t543 = t299 * t390;
+    let t544 = t301 * t408;
+    let t545 = t303 * t412;
+    let t546 = p.m3 * (t534 + t535 + p.o3x * t2 * t138 + p.o3x * t3 * t142);
+    let t547 = t161 - t162;
+    let t548 = t166 + t167;
+    let t549 = p.m4 * (t538 + t539 + t154 * t547 + t160 * t548);
+    let t550 = t190 - t191;
+    let t551 = t195 - t194;
+    let t552 = p.m5
+        * (t203 * t448 + t187 * t550 + t207 * t450 + t188 * t551 + t209 * t451
+            + t189 * t548);
+    let t553 = t85 * t91;
+    let t554 = t94 * (t81 - t78 - t79 - t80);
+    let t555 = t43 - t16 - t17 - t42 - t83 + t84;
+    let t556 = t553 + t82 * t94 + t554 + t91 * t555;
+    let t557 = t85 * t90;
+    let t558 = t73 - t74 - t75 - t76;
+    let t559 = t94 * t558;
+    let t560 = t557 + t77 * t94 + t559 + t90 * t555;
+    let t561 = t6 * t8 * t556 + t6 * t9 * t560;
+    let t562 = t44 * t85;
+    let t563 = t94 * (t40 - t39);
+    let t564 = t562 + t41 * t94 + t563 + t44 * t555;
+    let t565 = -t6 * t9 * t564 - t7 * t556;
+    let t566 = t7 * t560 - t6 * t8 * t564;
+    let t567 = p.m6
+        * (t252 * t457 + t242 * t561 + t254 * t459 + t244 * t565 + t256 * t460
+            + t245 * t566);
+    let t568 = p.m4 * (t538 + t539 + t154 * t165 + t160 * t170);
+    let t569 = t190 - t191 + t192 - t193;
+    let t570 = t195 - t194 - t196 + t197;
+    let t571 = p.m5
+        * (t203 * t467 + t187 * t569 + t207 * t469 + t188 * t570 + t209 * t470
+            + t170 * t189);
+    let t572 = -t45 - t46 - t92 - t93;
+    let t573 = t43 - t42 - t83 + t84;
+    let t574 = t553 + t554 + t82 * t572 + t91 * t573;
+    let t575 = t557 + t559 + t77 * t572 + t90 * t573;
+    let t576 = t6 * t8 * t574 + t6 * t9 * t575;
+    let t577 = t562 + t563 + t41 * t572 + t44 * t573;
+    let t578 = -t6 * t9 * t577 - t7 * t574;
+    let t579 = t7 * t575 - t6 * t8 * t577;
+    let t580 = p.m6
+        * (t252 * t476 + t242 * t576 + t254 * t478 + t244 * t578 + t256 * t479
+            + t245 * t579);
+    let t581 = -t198 - t199 - t200 - t201 - t202;
+    let t582 = p.c5x * t7 * t189;
+    let t583 = p.m5
+        * (t203 * t483 + t187 * t207 + t207 * t484 + t188 * t581 + t209 * t485 + t582);
+    let t584 = t67 * t222;
+    let t585 = p.i5xx * t6 - t223;
+    let t586 = t66 * t585;
+    let t587 = t224 * t481;
+    let t588 = t221 - p.i5yy * t7;
+    let t589 = t67 * t588;
+    let t590 = p.i5xz * t6;
+    let t591 = p.i5yz * t7;
+    let t592 = t22 * (t590 - t591);
+    let t593 = p.o6x * t3 * t5 * t7 - p.o6x * t2 * t4 * t7;
+    let t594 = p.o6x * t2 * t5 * t7 + p.o6x * t3 * t4 * t7;
+    let t595 = t496 - t497 + t85 * (t2 * t4 * t6 * t9 - t3 * t5 * t6 * t9) + t82 * t593
+        + t94 * (-t2 * t5 * t6 * t9 - t3 * t4 * t6 * t9) + t91 * t594;
+    let t596 = t502 - t501 + t85 * (t3 * t5 * t6 * t8 - t2 * t4 * t6 * t8) + t77 * t593
+        + t94 * (t2 * t5 * t6 * t8 + t3 * t4 * t6 * t8) + t90 * t594;
+    let t597 = t6 * t8 * t595 - t7 * t8 * t251 - t7 * t9 * t250 + t6 * t9 * t596;
+    let t598 = 2.0 * t505 + (t3 * t5 * t7 - t2 * t4 * t7) * t85 + t41 * t593
+        + (t3 * t4 * t7 + t2 * t5 * t7) * t94 + t44 * t594;
+    let t599 = t7 * t9 * t249 - t6 * t9 * t598 - t6 * t251 - t7 * t595;
+    let t600 = t6 * t250 + t7 * t596 + t7 * t8 * t249 - t6 * t8 * t598;
+    let t601 = p.m6
+        * (t252 * t504 + t242 * t597 + t254 * t507 + t244 * t599 + t256 * t508
+            + t245 * t600);
+    let t602 = t67 * t299;
+    let t603 = p.i6xy * t7 * t8;
+    let t604 = p.i6xz * t7 * t9;
+    let t605 = t340 - t603 + t604;
+    let t606 = t66 * t605;
+    let t607 = t301 * t494;
+    let t608 = p.i6xy * t6 - p.i6yy * t7 * t8 + p.i6yz * t7 * t9;
+    let t609 = t126 * t608;
+    let t610 = t303 * t498;
+    let t611 = p.i6xz * t6 - p.i6yz * t7 * t8 + p.i6zz * t7 * t9;
+    let t612 = t127 * t611;
+    let t613 = t85 * t558 - t234 + t94 * (t89 - t86 - t87 - t88);
+    let t614 = t6 * t8 * t613 - t6 * t9 * t251 + t6 * t8 * t250 + t6 * t9 * t248;
+    let t615 = -t255 - t7 * t613;
+    let t616 = t253 + t7 * t248;
+    let t617 = p.m6
+        * (t252 * t521 + t242 * t614 + t254 * t522 + t244 * t615 + t256 * t523
+            + t245 * t616);
+    let t618 = p.i6xy * t6 * t9;
+    let t619 = p.i6xz * t6 * t8;
+    let t620 = -t618 - t619;
+    let t621 = t66 * t620;
+    let t622 = t127 * t301;
+    let t623 = -t302 - p.i6yy * t6 * t9;
+    let t624 = t126 * t623;
+    let t625 = t303 * t519;
+    let t626 = -t300 - p.i6zz * t6 * t8;
+    let t627 = t127 * t626;
+    let t628 = p.m3 * (p.c3z * t348 - p.c3x * t138);
+    let t629 = t175 * t361;
+    let t630 = t154 * t176;
+    let t631 = p.m4 * (t629 + t630);
+    let t632 = p.m5 * (t210 * t387 + t211 * t394 + t212 * t397);
+    let t633 = p.m6 * (t259 * t420 + t268 * t426 + t277 * t429);
+    let t634 = p.m4 * (t629 + t630 + t154 * t173 + t160 * t174);
+    let t635 = t192 - t193;
+    let t636 = t197 - t196;
+    let t637 = p.m5
+        * (t210 * t467 + t187 * t635 + t211 * t469 + t188 * t636 + t212 * t470
+            + t174 * t189);
+    let t638 = p.o4x * t5 * t9 - p.o4x * t4 * t7 * t8 + p.o4z * t4 * t9
         + p.o4z * t5 * t7 * t8;
-    let t626 = p.o4x * t4 * t7 * t9 + p.o4x * t5 * t8 + p.o4z * t4 * t8
+    let t639 = p.o4x * t4 * t7 * t9 + p.o4x * t5 * t8 + p.o4z * t4 * t8
         - p.o4z * t5 * t7 * t9;
-    let t627 = p.m6
-        * (t261 * t458 + t244 * t622 + t270 * t460 + t246 * t625 + t279 * t461
-            + t247 * t626);
-    let t628 = -t202 - t203 - t204;
-    let t629 = p.m5
-        * (t568 + t212 * t465 + t189 * t213 + t213 * t466 + t190 * t628 + t214 * t467);
-    let t630 = p.c6y * t7 * t9;
-    let t631 = p.c6z * t7 * t8;
-    let t632 = -t206 - t207 - t630 - t631;
-    let t633 = p.o6x * t7 * t9;
-    let t634 = p.c6x * t7 * t9;
-    let t635 = p.c6z * t6;
-    let t636 = t633 - p.o4x * t5 * t6 * t8 - p.o4z * t4 * t6 * t8 + t634 - t635;
-    let t637 = p.o6x * t7 * t8;
-    let t638 = p.c6x * t7 * t8;
-    let t639 = p.c6y * t6;
-    let t640 = p.o4x * t5 * t6 * t9 + p.o4z * t4 * t6 * t9 + t637 + t638 + t639;
-    let t641 = p.m6
-        * (t261 * t490 + t244 * t632 + t270 * t493 + t246 * t636 + t279 * t494
-            + t247 * t640);
-    let t642 = p.c6y * t6 * t8 - p.c6z * t6 * t9;
-    let t643 = t244 * t642;
-    let t644 = t272 - t271 + t273 + t274 - t275 - t276 - t277;
-    let t645 = t262 + t263 + t264 - t265 + t266 + t267 + t268;
-    let t646 = p.m6
-        * (t261 * t507 + t643 + t270 * t508 + t246 * t644 + t279 * t509 + t247 * t645);
-    let t647 = p.m4 * (p.c4z * t343 - p.c4x * t156);
-    let t648 = p.m5 * (p.c5z * t6 * t369 - p.c5z * t7 * t376 + t215 * t379);
-    let t649 = p.m6 * (t280 * t402 + t281 * t408 + t282 * t411);
-    let t650 = p.m5 * (p.c5z * t6 * t430 - p.c5z * t7 * t432 + t215 * t433);
-    let t651 = p.m6 * (t280 * t439 + t281 * t441 + t282 * t442);
-    let t652 = p.m5
-        * (t568 - p.c5z * t7 * t189 + p.c5z * t6 * t465 - p.c5z * t6 * t190
-            - p.c5z * t7 * t466 + t215 * t467);
-    let t653 = -t630 - t631;
-    let t654 = t633 + t634 - t635;
-    let t655 = t637 + t638 + t639;
-    let t656 = p.m6
-        * (t280 * t490 + t244 * t653 + t281 * t493 + t246 * t654 + t282 * t494
-            + t247 * t655);
-    let t657 = -t275 - t276 - t277;
-    let t658 = t266 + t267 + t268;
+    let t640 = p.m6
+        * (t259 * t476 + t242 * t635 + t268 * t478 + t244 * t638 + t277 * t479
+            + t245 * t639);
+    let t641 = -t200 - t201 - t202;
+    let t642 = p.m5
+        * (t582 + t210 * t483 + t187 * t211 + t211 * t484 + t188 * t641 + t212 * t485);
+    let t643 = p.c6y * t7 * t9;
+    let t644 = p.c6z * t7 * t8;
+    let t645 = -t204 - t205 - t643 - t644;
+    let t646 = p.o6x * t7 * t9;
+    let t647 = p.c6x * t7 * t9;
+    let t648 = p.c6z * t6;
+    let t649 = t646 - p.o4x * t5 * t6 * t8 - p.o4z * t4 * t6 * t8 + t647 - t648;
+    let t650 = p.o6x * t7 * t8;
+    let t651 = p.c6x * t7 * t8;
+    let t652 = p.c6y * t6;
+    let t653 = p.o4x * t5 * t6 * t9 + p.o4z * t4 * t6 * t9 + t650 + t651 + t652;
+    let t654 = p.m6
+        * (t259 * t504 + t242 * t645 + t268 * t507 + t244 * t649 + t277 * t508
+            + t245 * t653);
+    let t655 = p.c6y * t6 * t8 - p.c6z * t6 * t9;
+    let t656 = t242 * t655;
+    let t657 = t270 - t269 + t271 + t272 - t273 - t274 - t275;
+    let t658 = t260 + t261 + t262 - t263 + t264 + t265 + t266;
     let t659 = p.m6
-        * (t643 + t280 * t507 + t281 * t508 + t246 * t657 + t282 * t509 + t247 * t658);
-    let t660 = p.m5 * p.c5x * t376;
-    let t661 = p.m6 * (t283 * t402 + t286 * t408 + t287 * t411);
-    let t662 = t305 * t372;
-    let t663 = t307 * t390;
-    let t664 = t309 * t394;
-    let t665 = p.m5 * p.c5x * t432;
-    let t666 = p.m6 * (t283 * t439 + t286 * t441 + t287 * t442);
-    let t667 = p.m5 * p.c5x * t451;
-    let t668 = p.m6 * (t283 * t458 + t286 * t460 + t287 * t461);
-    let t669 = p.c6z * t8 + p.c6y * t9;
-    let t670 = -t284 - t285;
-    let t671 = p.m6
-        * (t283 * t507 + t244 * t669 + t286 * t508 + t246 * t287 + t287 * t509
-            + t247 * t670);
-    let t672 = p.i6xy * t8;
-    let t673 = p.i6xz * t9;
-    let t674 = t672 - t673;
-    let t675 = t66 * t674;
-    let t676 = t127 * t307;
-    let t677 = p.i6yy * t8 - t308;
-    let t678 = t126 * t677;
-    let t679 = t309 * t505;
-    let t680 = t306 - p.i6zz * t9;
-    let t681 = t127 * t680;
-    let t682 = p.m6 * (p.c6y * t411 - p.c6z * t408);
-    let t683 = p.m6 * (p.c6y * t442 - p.c6z * t441);
-    let t684 = p.m6 * (p.c6y * t461 - p.c6z * t460);
-    let t685 = p.m6 * (p.c6y * t494 - p.c6z * t493);
-    let t686 = p.m3 * (2.0 * p.o3x * t2 * t145 + 2.0 * p.o3x * t3 * t146);
-    let t687 = p.m4 * (2.0 * t173 * t533 + 2.0 * t174 * t534);
-    let t688 = p.m5 * (2.0 * t205 * t536 + 2.0 * t209 * t537 + 2.0 * t211 * t534);
-    let t689 = p.m6 * (2.0 * t254 * t547 + 2.0 * t256 * t551 + 2.0 * t258 * t552);
-    let t690 = p.m4 * (2.0 * t167 * t173 + 2.0 * t172 * t174);
-    let t691 = p.m5 * (2.0 * t205 * t555 + 2.0 * t209 * t556 + 2.0 * t172 * t211);
-    let t692 = p.m6 * (2.0 * t254 * t562 + 2.0 * t256 * t564 + 2.0 * t258 * t565);
-    let t693 = p.c5x * t7 * t211;
-    let t694 = p.m5 * (2.0 * t205 * t209 + 2.0 * t209 * t567 + 2.0 * t693);
-    let t695 = t6 * t224;
-    let t696 = t7 * t571;
-    let t697 = t7 * t226;
-    let t698 = t6 * t574;
-    let t699 = p.m6 * (2.0 * t254 * t583 + 2.0 * t256 * t585 + 2.0 * t258 * t586);
-    let t700 = t6 * t298;
-    let t701 = t7 * t592;
-    let t702 = t7 * t8 * t300;
-    let t703 = t6 * t8 * t595;
-    let t704 = t7 * t9 * t302;
-    let t705 = t6 * t9 * t598;
-    let t706 = p.m6 * (2.0 * t254 * t601 + 2.0 * t256 * t602 + 2.0 * t258 * t603);
-    let t707 = t7 * t607;
-    let t708 = t6 * t9 * t300;
-    let t709 = t6 * t8 * t610;
-    let t710 = t6 * t8 * t302;
-    let t711 = t6 * t9 * t613;
-    let t712 = p.m4 * (t167 * t177 + t173 * t175 + t172 * t178 + t174 * t176);
-    let t713 = p.m5
-        * (t212 * t555 + t205 * t622 + t213 * t556 + t209 * t623 + t172 * t214
-            + t176 * t211);
-    let t714 = p.m6
-        * (t261 * t562 + t254 * t622 + t270 * t564 + t256 * t625 + t279 * t565
-            + t258 * t626);
-    let t715 = p.c5x * t7 * t214;
-    let t716 = p.m5
-        * (t693 + t209 * t212 + t205 * t213 + t213 * t567 + t209 * t628 + t715);
-    let t717 = p.m6
-        * (t261 * t583 + t254 * t632 + t270 * t585 + t256 * t636 + t279 * t586
-            + t258 * t640);
-    let t718 = t254 * t642;
-    let t719 = p.m6
-        * (t261 * t601 + t718 + t270 * t602 + t256 * t644 + t279 * t603 + t258 * t645);
-    let t720 = p.m4 * (p.c4z * t533 - p.c4x * t534);
-    let t721 = p.m5 * (p.c5z * t6 * t536 - p.c5z * t7 * t537 + t215 * t534);
-    let t722 = p.m6 * (t280 * t547 + t281 * t551 + t282 * t552);
-    let t723 = p.c5x * t7 * t215;
-    let t724 = p.m5 * (t693 - p.c5z * t7 * t205 - p.c5z * t7 * t567 + t723);
-    let t725 = p.m6
-        * (t280 * t583 + t254 * t653 + t281 * t585 + t256 * t654 + t282 * t586
-            + t258 * t655);
+        * (t259 * t521 + t656 + t268 * t522 + t244 * t657 + t277 * t523 + t245 * t658);
+    let t660 = p.m4 * (p.c4z * t361 - p.c4x * t154);
+    let t661 = p.m5 * (p.c5z * t6 * t387 - p.c5z * t7 * t394 + t213 * t397);
+    let t662 = p.m6 * (t278 * t420 + t279 * t426 + t280 * t429);
+    let t663 = p.m5 * (p.c5z * t6 * t448 - p.c5z * t7 * t450 + t213 * t451);
+    let t664 = p.m6 * (t278 * t457 + t279 * t459 + t280 * t460);
+    let t665 = p.m5
+        * (t582 - p.c5z * t7 * t187 + p.c5z * t6 * t483 - p.c5z * t6 * t188
+            - p.c5z * t7 * t484 + t213 * t485);
+    let t666 = -t643 - t644;
+    let t667 = t646 + t647 - t648;
+    let t668 = t650 + t651 + t652;
+    let t669 = p.m6
+        * (t278 * t504 + t242 * t666 + t279 * t507 + t244 * t667 + t280 * t508
+            + t245 * t668);
+    let t670 = -t273 - t274 - t275;
+    let t671 = t264 + t265 + t266;
+    let t672 = p.m6
+        * (t656 + t278 * t521 + t279 * t522 + t244 * t670 + t280 * t523 + t245 * t671);
+    let t673 = p.m5 * p.c5x * t394;
+    let t674 = p.m6 * (t284 * t420 + t287 * t426 + t288 * t429);
+    let t675 = t306 * t390;
+    let t676 = t308 * t408;
+    let t677 = t310 * t412;
+    let t678 = p.m5 * p.c5x * t450;
+    let t679 = p.m6 * (t284 * t457 + t287 * t459 + t288 * t460);
+    let t680 = p.m5 * p.c5x * t469;
+    let t681 = p.m6 * (t284 * t476 + t287 * t478 + t288 * t479);
+    let t682 = -t285 - t286;
+    let t683 = p.m6
+        * (t284 * t521 + t242 * t327 + t287 * t522 + t244 * t288 + t288 * t523
+            + t245 * t682);
+    let t684 = t66 * t338;
+    let t685 = t127 * t308;
+    let t686 = p.i6yy * t8 - t309;
+    let t687 = t126 * t686;
+    let t688 = t310 * t519;
+    let t689 = t307 - p.i6zz * t9;
+    let t690 = t127 * t689;
+    let t691 = p.m6 * (p.c6y * t429 - p.c6z * t426);
+    let t692 = p.m6 * (p.c6y * t460 - p.c6z * t459);
+    let t693 = p.m6 * (p.c6y * t479 - p.c6z * t478);
+    let t694 = p.m6 * (p.c6y * t508 - p.c6z * t507);
+    let t695 = p.m3 * (2.0 * p.o3x * t2 * t143 + 2.0 * p.o3x * t3 * t144);
+    let t696 = p.m4 * (2.0 * t171 * t547 + 2.0 * t172 * t548);
+    let t697 = p.m5 * (2.0 * t203 * t550 + 2.0 * t207 * t551 + 2.0 * t209 * t548);
+    let t698 = p.m6 * (2.0 * t252 * t561 + 2.0 * t254 * t565 + 2.0 * t256 * t566);
+    let t699 = p.m4 * (2.0 * t165 * t171 + 2.0 * t170 * t172);
+    let t700 = p.m5 * (2.0 * t203 * t569 + 2.0 * t207 * t570 + 2.0 * t170 * t209);
+    let t701 = p.m6 * (2.0 * t252 * t576 + 2.0 * t254 * t578 + 2.0 * t256 * t579);
+    let t702 = p.c5x * t7 * t209;
+    let t703 = p.m5 * (2.0 * t203 * t207 + 2.0 * t207 * t581 + 2.0 * t702);
+    let t704 = t6 * t222;
+    let t705 = t7 * t585;
+    let t706 = t7 * t224;
+    let t707 = t6 * t588;
+    let t708 = p.m6 * (2.0 * t252 * t597 + 2.0 * t254 * t599 + 2.0 * t256 * t600);
+    let t709 = t6 * t299;
+    let t710 = t7 * t605;
+    let t711 = t7 * t8 * t301;
+    let t712 = t6 * t8 * t608;
+    let t713 = t7 * t9 * t303;
+    let t714 = t6 * t9 * t611;
+    let t715 = p.m6 * (2.0 * t252 * t614 + 2.0 * t254 * t615 + 2.0 * t256 * t616);
+    let t716 = t7 * t620;
+    let t717 = t6 * t9 * t301;
+    let t718 = t6 * t8 * t623;
+    let t719 = t6 * t8 * t303;
+    let t720 = t6 * t9 * t626;
+    let t721 = p.m4 * (t165 * t175 + t171 * t173 + t170 * t176 + t172 * t174);
+    let t722 = p.m5
+        * (t210 * t569 + t203 * t635 + t211 * t570 + t207 * t636 + t170 * t212
+            + t174 * t209);
+    let t723 = p.m6
+        * (t259 * t576 + t252 * t635 + t268 * t578 + t254 * t638 + t277 * t579
+            + t256 * t639);
+    let t724 = p.c5x * t7 * t212;
+    let t725 = p.m5
+        * (t702 + t207 * t210 + t203 * t211 + t211 * t581 + t207 * t641 + t724);
     let t726 = p.m6
-        * (t718 + t280 * t601 + t281 * t602 + t256 * t657 + t282 * t603 + t258 * t658);
-    let t727 = p.m5 * p.c5x * t537;
-    let t728 = p.m6 * (t283 * t547 + t286 * t551 + t287 * t552);
-    let t729 = p.m5 * p.c5x * t556;
-    let t730 = p.m6 * (t283 * t562 + t286 * t564 + t287 * t565);
-    let t731 = t6 * t305;
-    let t732 = t7 * t8 * t307;
-    let t733 = t7 * t9 * t309;
+        * (t259 * t597 + t252 * t645 + t268 * t599 + t254 * t649 + t277 * t600
+            + t256 * t653);
+    let t727 = t252 * t655;
+    let t728 = p.m6
+        * (t259 * t614 + t727 + t268 * t615 + t254 * t657 + t277 * t616 + t256 * t658);
+    let t729 = p.m4 * (p.c4z * t547 - p.c4x * t548);
+    let t730 = p.m5 * (p.c5z * t6 * t550 - p.c5z * t7 * t551 + t213 * t548);
+    let t731 = p.m6 * (t278 * t561 + t279 * t565 + t280 * t566);
+    let t732 = p.c5x * t7 * t213;
+    let t733 = p.m5 * (t702 - p.c5z * t7 * t203 - p.c5z * t7 * t581 + t732);
     let t734 = p.m6
-        * (t283 * t601 + t254 * t669 + t286 * t602 + t256 * t287 + t287 * t603
-            + t258 * t670);
-    let t735 = t7 * t674;
-    let t736 = t6 * t9 * t307;
-    let t737 = t6 * t8 * t677;
-    let t738 = t6 * t8 * t309;
-    let t739 = t6 * t9 * t680;
-    let t740 = p.m6 * (p.c6y * t552 - p.c6z * t551);
-    let t741 = p.m6 * (p.c6y * t565 - p.c6z * t564);
-    let t742 = p.m6 * (p.c6y * t586 - p.c6z * t585);
-    let t743 = p.m4 * (2.0 * t175 * t177 + 2.0 * t176 * t178);
-    let t744 = p.m5 * (2.0 * t212 * t622 + 2.0 * t213 * t623 + 2.0 * t176 * t214);
-    let t745 = p.m6 * (2.0 * t261 * t622 + 2.0 * t270 * t625 + 2.0 * t279 * t626);
-    let t746 = p.m5 * (2.0 * t715 + 2.0 * t212 * t213 + 2.0 * t213 * t628);
-    let t747 = p.m6 * (2.0 * t261 * t632 + 2.0 * t270 * t636 + 2.0 * t279 * t640);
-    let t748 = t261 * t642;
-    let t749 = p.m6 * (2.0 * t748 + 2.0 * t270 * t644 + 2.0 * t279 * t645);
-    let t750 = p.m5 * (t715 + t723 - p.c5z * t7 * t212 - p.c5z * t7 * t628);
-    let t751 = p.m6
-        * (t280 * t632 + t261 * t653 + t281 * t636 + t270 * t654 + t282 * t640
-            + t279 * t655);
-    let t752 = t280 * t642;
-    let t753 = p.m6
-        * (t748 + t752 + t281 * t644 + t270 * t657 + t282 * t645 + t279 * t658);
-    let t754 = p.m5 * p.c5x * t623;
-    let t755 = p.m6 * (t283 * t622 + t286 * t625 + t287 * t626);
-    let t756 = t283 * t642;
-    let t757 = p.m6
-        * (t756 + t261 * t669 + t286 * t644 + t270 * t287 + t287 * t645 + t279 * t670);
-    let t758 = p.m6 * (p.c6y * t626 - p.c6z * t625);
-    let t759 = p.m6 * (p.c6y * t640 - p.c6z * t636);
-    let t760 = p.m5 * p.c5x * t7 * t215;
-    let t761 = p.m6 * (2.0 * t280 * t653 + 2.0 * t281 * t654 + 2.0 * t282 * t655);
-    let t762 = p.m6 * (2.0 * t752 + 2.0 * t281 * t657 + 2.0 * t282 * t658);
-    let t763 = p.m6
-        * (t756 + t280 * t669 + t286 * t657 + t281 * t287 + t287 * t658 + t282 * t670);
-    let t764 = p.o6x * p.m6 * p.c6y * t7 * t8;
-    let t765 = p.o6x * p.m6 * p.c6z * t7 * t9;
-    let t766 = p.m6 * p.c6x * p.c6y * t7 * t8;
-    let t767 = p.m6 * p.c6x * p.c6z * t7 * t9;
-    let t768 = p.m6 * p.c6y * p.c6y * t6;
-    let t769 = p.m6 * p.c6z * p.c6z * t6;
-    let t770 = p.m6 * p.c6y * p.c6z * t9 * t9;
-    let t771 = p.m6 * p.c6y * p.c6z * t8 * t8;
-    let t772 = p.m6 * p.c6y * p.c6y * t8 * t9;
-    let t773 = p.m6 * p.c6z * p.c6z * t8 * t9;
-    let t774 = p.i6yy * t8 * t9;
-    let t775 = p.i6yz * t9 * t9;
-    let t776 = p.i6yz * t8 * t8;
-    let t777 = p.i6zz * t8 * t9;
-    let t778 = t325 - 0.5 * t326 - 0.5 * t327 - 0.5 * t328 + 0.5 * t329 + 0.5 * t337
-        + 0.5 * t339 + 0.5 * t340 + 0.5 * t341 + 0.5 * t342 + 0.5 * t353 + 0.5 * t354
-        + 0.5 * t355 + 0.5 * t356 + 0.5 * t357 + 0.5 * t380 + 0.5 * t381 + 0.5 * t382
-        + 0.5 * t383 + 0.5 * t384 + 0.5 * t385 + 0.5 * t389 + 0.5 * t412 + 0.5 * t413
-        + 0.5 * t417 + 0.5 * t418 + 0.5 * t419 + 0.5 * t420 + 0.5 * t421;
-    let t779 = 0.5 * t339 + 0.5 * t340 + 0.5 * t341 + 0.5 * t342 + 0.5 * t354
-        + 0.5 * t355 + 0.5 * t356 + 0.5 * t357 + 0.5 * t381 + 0.5 * t382 + 0.5 * t383
-        + 0.5 * t384 + 0.5 * t385 + 0.5 * t389 + 0.5 * t413 + 0.5 * t417 + 0.5 * t418
-        + 0.5 * t419 + 0.5 * t420 + 0.5 * t421 + 0.5 * t422 + 0.5 * t425 + 0.5 * t434
-        + 0.5 * t443;
-    let t780 = 0.5 * t354 + 0.5 * t355 + 0.5 * t356 + 0.5 * t357 + 0.5 * t381
-        + 0.5 * t382 + 0.5 * t383 + 0.5 * t384 + 0.5 * t385 + 0.5 * t389 + 0.5 * t413
-        + 0.5 * t417 + 0.5 * t418 + 0.5 * t419 + 0.5 * t420 + 0.5 * t421 + 0.5 * t444
-        + 0.5 * t453 + 0.5 * t462;
-    let t781 = 0.5 * t468 + 0.5 * t469 + 0.5 * t470 + 0.5 * t471 + 0.5 * t472
-        + 0.5 * t475 + 0.5 * t495 + 0.5 * t496 + 0.5 * t500 + 0.5 * t501 + 0.5 * t502
-        + 0.5 * t503 + 0.5 * t504;
-    let t782 = 0.5 * t510 + 0.5 * t513 + 0.5 * t514 + 0.5 * t515 + 0.5 * t516
-        + 0.5 * t517;
-    let t783 = t518 + t519 + t522 + t523 + t526 + t527 + t528 + t529 + t530 + t531
-        + 0.5 * t532 + 0.5 * t535 + 0.5 * t538 + 0.5 * t553 + 0.5 * t615 + 0.5 * t618
-        + 0.5 * t619 + 0.5 * t620;
-    let t784 = t522 + t523 + t526 + t527 + t528 + t529 + t530 + t531 + 0.5 * t554
-        + 0.5 * t557 + 0.5 * t566 + 0.5 * t647 + 0.5 * t648 + 0.5 * t649;
-    let t785 = 0.5 * t386 + 0.5 * t387 + 0.5 * t388 + 0.5 * t569 + 0.5 * t570
-        + 0.5 * t572 + 0.5 * t573 + 0.5 * t575 + 0.5 * t578 + 0.5 * t587 + 0.5 * t588
-        + 0.5 * t593 + 0.5 * t594 + 0.5 * t596 + 0.5 * t597 + 0.5 * t599 + 0.5 * t660
-        + 0.5 * t661 + 0.5 * t662 + 0.5 * t663 + 0.5 * t664;
-    let t786 = 0.5 * t414 + 0.5 * t415 + 0.5 * t416 + 0.5 * t604 + 0.5 * t608
-        + 0.5 * t609 + 0.5 * t611 + 0.5 * t612 + 0.5 * t614 + 0.5 * t682;
-    let t787 = t522 + t523 + t526 + t527 + t528 + t529 + t530 + t531 + 0.5 * t621
-        + 0.5 * t624 + 0.5 * t627 + 0.5 * t647 + 0.5 * t650 + 0.5 * t651;
-    let t788 = 0.5 * t386 + 0.5 * t387 + 0.5 * t388 + 0.5 * t570 + 0.5 * t572
-        + 0.5 * t573 + 0.5 * t575 + 0.5 * t578 + 0.5 * t588 + 0.5 * t593 + 0.5 * t594
-        + 0.5 * t596 + 0.5 * t597 + 0.5 * t599 + 0.5 * t629 + 0.5 * t641 + 0.5 * t662
-        + 0.5 * t663 + 0.5 * t664 + 0.5 * t665 + 0.5 * t666;
-    let t789 = 0.5 * t414 + 0.5 * t415 + 0.5 * t416 + 0.5 * t608 + 0.5 * t609
-        + 0.5 * t611 + 0.5 * t612 + 0.5 * t614 + 0.5 * t646 + 0.5 * t683;
-    let t790 = 0.5 * t386 + 0.5 * t387 + 0.5 * t388 + 0.5 * t570 + 0.5 * t572
-        + 0.5 * t573 + 0.5 * t575 + 0.5 * t578 + 0.5 * t588 + 0.5 * t593 + 0.5 * t594
-        + 0.5 * t596 + 0.5 * t597 + 0.5 * t599 + 0.5 * t652 + 0.5 * t656 + 0.5 * t662
-        + 0.5 * t663 + 0.5 * t664 + 0.5 * t667 + 0.5 * t668;
-    let t791 = 0.5 * t414 + 0.5 * t415 + 0.5 * t416 + 0.5 * t608 + 0.5 * t609
-        + 0.5 * t611 + 0.5 * t612 + 0.5 * t614 + 0.5 * t659 + 0.5 * t684;
-    let t792 = 0.5 * t497 + 0.5 * t498 + 0.5 * t499 + 0.5 * t671 + 0.5 * t675
-        + 0.5 * t676 + 0.5 * t678 + 0.5 * t679 + 0.5 * t681 + 0.5 * t685;
-    let t793 = 0.5 * t532 + 0.5 * t535 + 0.5 * t538 + 0.5 * t553 - 0.5 * t615
-        - 0.5 * t618 - 0.5 * t619 - 0.5 * t620;
-    let t794 = 0.5 * t554 + 0.5 * t557 + 0.5 * t566 - 0.5 * t647 - 0.5 * t648
-        - 0.5 * t649;
-    let t795 = 0.5 * t569 - 0.5 * t386 - 0.5 * t387 - 0.5 * t388 + 0.5 * t570
-        + 0.5 * t572 + 0.5 * t573 + 0.5 * t575 + 0.5 * t578 + 0.5 * t587 + 0.5 * t588
-        + 0.5 * t593 + 0.5 * t594 + 0.5 * t596 + 0.5 * t597 + 0.5 * t599 - 0.5 * t660
-        - 0.5 * t661 - 0.5 * t662 - 0.5 * t663 - 0.5 * t664;
-    let t796 = 0.5 * t604 - 0.5 * t414 - 0.5 * t415 - 0.5 * t416 + 0.5 * t608
-        + 0.5 * t609 + 0.5 * t611 + 0.5 * t612 + 0.5 * t614 - 0.5 * t682;
-    let t797 = 0.5 * t686 + 0.5 * t687 + 0.5 * t688 + 0.5 * t689;
-    let t798 = 0.5 * t690 + 0.5 * t691 + 0.5 * t692;
-    let t799 = 0.5 * t694 + 0.5 * t695 + 0.5 * t696 - 0.5 * t697 + 0.5 * t698
-        + 0.5 * t699 + 0.5 * t700 + 0.5 * t701 - 0.5 * t702 + 0.5 * t703 + 0.5 * t704
-        - 0.5 * t705;
-    let t800 = 0.5 * t706 + 0.5 * t707 - 0.5 * t708 + 0.5 * t709 - 0.5 * t710
-        - 0.5 * t711;
-    let t801 = 0.5 * t712 + 0.5 * t713 + 0.5 * t714 + 0.5 * t720 + 0.5 * t721
-        + 0.5 * t722;
-    let t802 = 0.5 * t695 + 0.5 * t696 - 0.5 * t697 + 0.5 * t698 + 0.5 * t700
-        + 0.5 * t701 - 0.5 * t702 + 0.5 * t703 + 0.5 * t704 - 0.5 * t705 + 0.5 * t716
-        + 0.5 * t717 + 0.5 * t727 + 0.5 * t728;
-    let t803 = 0.5 * t707 - 0.5 * t708 + 0.5 * t709 - 0.5 * t710 - 0.5 * t711
-        + 0.5 * t719 + 0.5 * t740;
-    let t804 = 0.5 * t695 + 0.5 * t696 - 0.5 * t697 + 0.5 * t698 + 0.5 * t700
-        + 0.5 * t701 - 0.5 * t702 + 0.5 * t703 + 0.5 * t704 - 0.5 * t705 + 0.5 * t724
-        + 0.5 * t725 + 0.5 * t729 + 0.5 * t730;
-    let t805 = 0.5 * t707 - 0.5 * t708 + 0.5 * t709 - 0.5 * t710 - 0.5 * t711
-        + 0.5 * t726 + 0.5 * t741;
-    let t806 = 0.5 * t589 - 0.5 * t590 + 0.5 * t591 + 0.5 * t734 + 0.5 * t735
-        - 0.5 * t736 + 0.5 * t737 - 0.5 * t738 - 0.5 * t739 + 0.5 * t742;
-    let t807 = 0.5 * t615 - 0.5 * t532 - 0.5 * t535 - 0.5 * t538 - 0.5 * t553
-        + 0.5 * t618 + 0.5 * t619 + 0.5 * t620;
-    let t808 = 0.5 * t621 + 0.5 * t624 + 0.5 * t627 - 0.5 * t647 - 0.5 * t650
-        - 0.5 * t651;
-    let t809 = 0.5 * t570 - 0.5 * t386 - 0.5 * t387 - 0.5 * t388 + 0.5 * t572
-        + 0.5 * t573 + 0.5 * t575 + 0.5 * t578 + 0.5 * t588 + 0.5 * t593 + 0.5 * t594
-        + 0.5 * t596 + 0.5 * t597 + 0.5 * t599 + 0.5 * t629 + 0.5 * t641 - 0.5 * t662
-        - 0.5 * t663 - 0.5 * t664 - 0.5 * t665 - 0.5 * t666;
-    let t810 = 0.5 * t608 - 0.5 * t414 - 0.5 * t415 - 0.5 * t416 + 0.5 * t609
-        + 0.5 * t611 + 0.5 * t612 + 0.5 * t614 + 0.5 * t646 - 0.5 * t683;
-    let t811 = 0.5 * t712 + 0.5 * t713 + 0.5 * t714 - 0.5 * t720 - 0.5 * t721
-        - 0.5 * t722;
-    let t812 = 0.5 * t695 + 0.5 * t696 - 0.5 * t697 + 0.5 * t698 + 0.5 * t700
-        + 0.5 * t701 - 0.5 * t702 + 0.5 * t703 + 0.5 * t704 - 0.5 * t705 + 0.5 * t716
-        + 0.5 * t717 - 0.5 * t727 - 0.5 * t728;
-    let t813 = 0.5 * t707 - 0.5 * t708 + 0.5 * t709 - 0.5 * t710 - 0.5 * t711
-        + 0.5 * t719 - 0.5 * t740;
-    let t814 = 0.5 * t743 + 0.5 * t744 + 0.5 * t745;
-    let t815 = 0.5 * t695 + 0.5 * t696 - 0.5 * t697 + 0.5 * t698 + 0.5 * t700
-        + 0.5 * t701 - 0.5 * t702 + 0.5 * t703 + 0.5 * t704 - 0.5 * t705 + 0.5 * t746
-        + 0.5 * t747;
-    let t816 = 0.5 * t707 - 0.5 * t708 + 0.5 * t709 - 0.5 * t710 - 0.5 * t711
-        + 0.5 * t749;
-    let t817 = 0.5 * t695 + 0.5 * t696 - 0.5 * t697 + 0.5 * t698 + 0.5 * t700
-        + 0.5 * t701 - 0.5 * t702 + 0.5 * t703 + 0.5 * t704 - 0.5 * t705 + 0.5 * t750
-        + 0.5 * t751 + 0.5 * t754 + 0.5 * t755;
-    let t818 = 0.5 * t707 - 0.5 * t708 + 0.5 * t709 - 0.5 * t710 - 0.5 * t711
-        + 0.5 * t753 + 0.5 * t758;
-    let t819 = 0.5 * t589 - 0.5 * t590 + 0.5 * t591 + 0.5 * t735 - 0.5 * t736
-        + 0.5 * t737 - 0.5 * t738 - 0.5 * t739 + 0.5 * t757 + 0.5 * t759;
-    let t820 = 0.5 * t647 - 0.5 * t554 - 0.5 * t557 - 0.5 * t566 + 0.5 * t648
-        + 0.5 * t649;
-    let t821 = 0.5 * t647 - 0.5 * t621 - 0.5 * t624 - 0.5 * t627 + 0.5 * t650
-        + 0.5 * t651;
-    let t822 = 0.5 * t570 - 0.5 * t386 - 0.5 * t387 - 0.5 * t388 + 0.5 * t572
-        + 0.5 * t573 + 0.5 * t575 + 0.5 * t578 + 0.5 * t588 + 0.5 * t593 + 0.5 * t594
-        + 0.5 * t596 + 0.5 * t597 + 0.5 * t599 + 0.5 * t652 + 0.5 * t656 - 0.5 * t662
-        - 0.5 * t663 - 0.5 * t664 - 0.5 * t667 - 0.5 * t668;
-    let t823 = 0.5 * t608 - 0.5 * t414 - 0.5 * t415 - 0.5 * t416 + 0.5 * t609
-        + 0.5 * t611 + 0.5 * t612 + 0.5 * t614 + 0.5 * t659 - 0.5 * t684;
-    let t824 = 0.5 * t720 - 0.5 * t712 - 0.5 * t713 - 0.5 * t714 + 0.5 * t721
-        + 0.5 * t722;
-    let t825 = 0.5 * t695 + 0.5 * t696 - 0.5 * t697 + 0.5 * t698 + 0.5 * t700
-        + 0.5 * t701 - 0.5 * t702 + 0.5 * t703 + 0.5 * t704 - 0.5 * t705 + 0.5 * t724
-        + 0.5 * t725 - 0.5 * t729 - 0.5 * t730;
-    let t826 = 0.5 * t707 - 0.5 * t708 + 0.5 * t709 - 0.5 * t710 - 0.5 * t711
-        + 0.5 * t726 - 0.5 * t741;
-    let t827 = 0.5 * t695 + 0.5 * t696 - 0.5 * t697 + 0.5 * t698 + 0.5 * t700
-        + 0.5 * t701 - 0.5 * t702 + 0.5 * t703 + 0.5 * t704 - 0.5 * t705 + 0.5 * t750
-        + 0.5 * t751 - 0.5 * t754 - 0.5 * t755;
-    let t828 = 0.5 * t707 - 0.5 * t708 + 0.5 * t709 - 0.5 * t710 - 0.5 * t711
-        + 0.5 * t753 - 0.5 * t758;
-    let t829 = 0.5 * t695 + 0.5 * t696 - 0.5 * t697 + 0.5 * t698 + 0.5 * t700
-        + 0.5 * t701 - 0.5 * t702 + 0.5 * t703 + 0.5 * t704 - 0.5 * t705 + t760
-        + 0.5 * t761;
-    let t830 = 0.5 * t707 - 0.5 * t708 + 0.5 * t709 - 0.5 * t710 - 0.5 * t711
-        + 0.5 * t762;
-    let t831 = 0.5 * t589 - 0.5 * t590 + 0.5 * t591 + 0.5 * t735 - 0.5 * t736
-        + 0.5 * t737 - 0.5 * t738 - 0.5 * t739 + 0.5 * t763 + 0.5 * t764 - 0.5 * t765
-        + 0.5 * t766 - 0.5 * t767 + 0.5 * t768 + 0.5 * t769;
-    let t832 = 0.5 * t386 + 0.5 * t387 + 0.5 * t388 - 0.5 * t569 - 0.5 * t570
-        - 0.5 * t572 - 0.5 * t573 - 0.5 * t575 - 0.5 * t578 - 0.5 * t587 - 0.5 * t588
-        - 0.5 * t593 - 0.5 * t594 - 0.5 * t596 - 0.5 * t597 - 0.5 * t599 + 0.5 * t660
-        + 0.5 * t661 + 0.5 * t662 + 0.5 * t663 + 0.5 * t664;
-    let t833 = 0.5 * t386 + 0.5 * t387 + 0.5 * t388 - 0.5 * t570 - 0.5 * t572
-        - 0.5 * t573 - 0.5 * t575 - 0.5 * t578 - 0.5 * t588 - 0.5 * t593 - 0.5 * t594
-        - 0.5 * t596 - 0.5 * t597 - 0.5 * t599 - 0.5 * t629 - 0.5 * t641 + 0.5 * t662
-        + 0.5 * t663 + 0.5 * t664 + 0.5 * t665 + 0.5 * t666;
-    let t834 = 0.5 * t386 + 0.5 * t387 + 0.5 * t388 - 0.5 * t570 - 0.5 * t572
-        - 0.5 * t573 - 0.5 * t575 - 0.5 * t578 - 0.5 * t588 - 0.5 * t593 - 0.5 * t594
-        - 0.5 * t596 - 0.5 * t597 - 0.5 * t599 - 0.5 * t652 - 0.5 * t656 + 0.5 * t662
-        + 0.5 * t663 + 0.5 * t664 + 0.5 * t667 + 0.5 * t668;
-    let t835 = 0.5 * t671 - 0.5 * t497 - 0.5 * t498 - 0.5 * t499 + 0.5 * t675
-        + 0.5 * t676 + 0.5 * t678 + 0.5 * t679 + 0.5 * t681 - 0.5 * t685;
-    let t836 = 0.5 * t697 - 0.5 * t695 - 0.5 * t696 - 0.5 * t698 - 0.5 * t700
-        - 0.5 * t701 + 0.5 * t702 - 0.5 * t703 - 0.5 * t704 + 0.5 * t705 - 0.5 * t716
-        - 0.5 * t717 + 0.5 * t727 + 0.5 * t728;
-    let t837 = 0.5 * t697 - 0.5 * t695 - 0.5 * t696 - 0.5 * t698 - 0.5 * t700
-        - 0.5 * t701 + 0.5 * t702 - 0.5 * t703 - 0.5 * t704 + 0.5 * t705 - 0.5 * t724
-        - 0.5 * t725 + 0.5 * t729 + 0.5 * t730;
-    let t838 = 0.5 * t590 - 0.5 * t589 - 0.5 * t591 + 0.5 * t734 + 0.5 * t735
-        - 0.5 * t736 + 0.5 * t737 - 0.5 * t738 - 0.5 * t739 - 0.5 * t742;
-    let t839 = 0.5 * t697 - 0.5 * t695 - 0.5 * t696 - 0.5 * t698 - 0.5 * t700
-        - 0.5 * t701 + 0.5 * t702 - 0.5 * t703 - 0.5 * t704 + 0.5 * t705 - 0.5 * t750
-        - 0.5 * t751 + 0.5 * t754 + 0.5 * t755;
-    let t840 = 0.5 * t590 - 0.5 * t589 - 0.5 * t591 + 0.5 * t735 - 0.5 * t736
-        + 0.5 * t737 - 0.5 * t738 - 0.5 * t739 + 0.5 * t757 - 0.5 * t759;
-    let t841 = 0.5 * t590 - 0.5 * t589 - 0.5 * t591 + 0.5 * t735 - 0.5 * t736
-        + 0.5 * t737 - 0.5 * t738 - 0.5 * t739 + 0.5 * t763 - 0.5 * t764 + 0.5 * t765
-        - 0.5 * t766 + 0.5 * t767 - 0.5 * t768 - 0.5 * t769;
-    let t842 = t770 - t771 - t772 + t773 + t774 - t775 + t776 - t777;
-    let t843 = 0.5 * t414 + 0.5 * t415 + 0.5 * t416 - 0.5 * t604 - 0.5 * t608
-        - 0.5 * t609 - 0.5 * t611 - 0.5 * t612 - 0.5 * t614 + 0.5 * t682;
-    let t844 = 0.5 * t414 + 0.5 * t415 + 0.5 * t416 - 0.5 * t608 - 0.5 * t609
-        - 0.5 * t611 - 0.5 * t612 - 0.5 * t614 - 0.5 * t646 + 0.5 * t683;
-    let t845 = 0.5 * t414 + 0.5 * t415 + 0.5 * t416 - 0.5 * t608 - 0.5 * t609
-        - 0.5 * t611 - 0.5 * t612 - 0.5 * t614 - 0.5 * t659 + 0.5 * t684;
-    let t846 = 0.5 * t497 + 0.5 * t498 + 0.5 * t499 - 0.5 * t671 - 0.5 * t675
-        - 0.5 * t676 - 0.5 * t678 - 0.5 * t679 - 0.5 * t681 + 0.5 * t685;
-    let t847 = 0.5 * t708 - 0.5 * t707 - 0.5 * t709 + 0.5 * t710 + 0.5 * t711
-        - 0.5 * t719 + 0.5 * t740;
-    let t848 = 0.5 * t708 - 0.5 * t707 - 0.5 * t709 + 0.5 * t710 + 0.5 * t711
-        - 0.5 * t726 + 0.5 * t741;
-    let t849 = 0.5 * t589 - 0.5 * t590 + 0.5 * t591 - 0.5 * t734 - 0.5 * t735
-        + 0.5 * t736 - 0.5 * t737 + 0.5 * t738 + 0.5 * t739 + 0.5 * t742;
-    let t850 = 0.5 * t708 - 0.5 * t707 - 0.5 * t709 + 0.5 * t710 + 0.5 * t711
-        - 0.5 * t753 + 0.5 * t758;
-    let t851 = 0.5 * t589 - 0.5 * t590 + 0.5 * t591 - 0.5 * t735 + 0.5 * t736
-        - 0.5 * t737 + 0.5 * t738 + 0.5 * t739 - 0.5 * t757 + 0.5 * t759;
-    let t852 = 0.5 * t589 - 0.5 * t590 + 0.5 * t591 - 0.5 * t735 + 0.5 * t736
-        - 0.5 * t737 + 0.5 * t738 + 0.5 * t739 - 0.5 * t763 + 0.5 * t764 - 0.5 * t765
-        + 0.5 * t766 - 0.5 * t767 + 0.5 * t768 + 0.5 * t769;
-    let t853 = p.c3x * t338;
-    let t854 = p.c3z * t14;
-    let t855 = p.c4x * t348;
-    let t856 = p.c4z * t33;
-    let t857 = p.c5x * t372;
-    let t858 = p.c5z * t33;
-    let t859 = p.c6x * t372;
-    let t860 = p.c6y * t390;
-    let t861 = p.c6z * t394;
-    let t862 = p.i1zz + p.m1 * (p.c1y * p.c1y + p.c1x * p.c1x)
-        + p.m2 * (p.c2y * p.c2y * t0 * t0 + t135 * t135 + p.c2y * p.c2y * t1 * t1)
-        - t1 * t137 + t0 * t139 + p.m3 * (t140 * t140 + t141 * t141 + t144 * t144)
-        + t14 * t147 + t12 * t151 + p.m4 * (t156 * t156 + t157 * t157 + t162 * t162)
-        + t33 * t179 + t22 * t183 + p.m5 * (t189 * t189 + t190 * t190 + t191 * t191)
-        + t66 * t217 + t67 * t218 + t22 * t222
-        + p.m6 * (t244 * t244 + t246 * t246 + t247 * t247) + t66 * t291 + t126 * t293
-        + t127 * t294;
-    let t863 = 1.0 / t862;
-    let t864 = p.i2yy + p.i3yy + p.i4yy + p.m2 * (p.c2z * p.c2z + p.c2x * p.c2x)
-        + p.m3 * (t145 * t145 + t146 * t146) + p.m4 * (t173 * t173 + t174 * t174)
-        + p.m5 * (t205 * t205 + t209 * t209 + t211 * t211) + t233 + t234
-        + p.m6 * (t254 * t254 + t256 * t256 + t258 * t258) + t313 + t314 - t315
-        - t319 * t319 * t862 * t863 * t863;
-    let t865 = 1.0 / t864;
-    let t866 = p.i3yy + p.i4yy + p.m3 * (p.c3z * t145 - p.c3x * t146)
-        + p.m4 * (t173 * t177 + t174 * t178) + t233 + t234
-        + p.m5 * (t205 * t212 + t209 * t213 + t211 * t214) + t313 + t314 - t315
-        + p.m6 * (t254 * t261 + t256 * t270 + t258 * t279)
-        - t319 * t320 * t862 * t863 * t863;
-    let t867 = p.i4yy + p.m4 * (p.c4z * t173 - p.c4x * t174) + t233 + t234
-        + p.m5 * (p.c5z * t6 * t205 - p.c5z * t7 * t209 + t211 * t215) + t313 + t314
-        - t315 + p.m6 * (t254 * t280 + t256 * t281 + t258 * t282)
-        - t319 * t321 * t862 * t863 * t863;
-    let t868 = t227 + t228 + p.m5 * p.c5x * t209
-        + p.m6 * (t254 * t283 + t256 * t286 + t258 * t287) + t316 + t317 - t318
-        - t319 * t322 * t862 * t863 * t863;
-    let t869 = t295 + t296 - t297 + p.m6 * (p.c6y * t258 - p.c6z * t256)
-        - t319 * t323 * t862 * t863 * t863;
-    let t870 = p.i3yy + p.i4yy + p.m3 * (p.c3z * p.c3z + p.c3x * p.c3x)
-        + p.m4 * (t177 * t177 + t178 * t178) + t233 + t234
-        + p.m5 * (t212 * t212 + t213 * t213 + t214 * t214) + t313 + t314 - t315
-        + p.m6 * (t261 * t261 + t270 * t270 + t279 * t279)
-        - t320 * t320 * t862 * t863 * t863 - t864 * t865 * t865 * t866 * t866;
+        * (t278 * t597 + t252 * t666 + t279 * t599 + t254 * t667 + t280 * t600
+            + t256 * t668);
+    let t735 = p.m6
+        * (t727 + t278 * t614 + t279 * t615 + t254 * t670 + t280 * t616 + t256 * t671);
+    let t736 = p.m5 * p.c5x * t551;
+    let t737 = p.m6 * (t284 * t561 + t287 * t565 + t288 * t566);
+    let t738 = p.m5 * p.c5x * t570;
+    let t739 = p.m6 * (t284 * t576 + t287 * t578 + t288 * t579);
+    let t740 = t6 * t306;
+    let t741 = t7 * t8 * t308;
+    let t742 = t7 * t9 * t310;
+    let t743 = p.m6
+        * (t284 * t614 + t252 * t327 + t287 * t615 + t254 * t288 + t288 * t616
+            + t256 * t682);
+    let t744 = t6 * t9 * t308;
+    let t745 = t6 * t8 * t686;
+    let t746 = t6 * t8 * t310;
+    let t747 = t6 * t9 * t689;
+    let t748 = p.m6 * (p.c6y * t566 - p.c6z * t565);
+    let t749 = p.m6 * (p.c6y * t579 - p.c6z * t578);
+    let t750 = p.m6 * (p.c6y * t600 - p.c6z * t599);
+    let t751 = p.m4 * (2.0 * t173 * t175 + 2.0 * t174 * t176);
+    let t752 = p.m5 * (2.0 * t210 * t635 + 2.0 * t211 * t636 + 2.0 * t174 * t212);
+    let t753 = p.m6 * (2.0 * t259 * t635 + 2.0 * t268 * t638 + 2.0 * t277 * t639);
+    let t754 = p.m5 * (2.0 * t724 + 2.0 * t210 * t211 + 2.0 * t211 * t641);
+    let t755 = p.m6 * (2.0 * t259 * t645 + 2.0 * t268 * t649 + 2.0 * t277 * t653);
+    let t756 = t259 * t655;
+    let t757 = p.m6 * (2.0 * t756 + 2.0 * t268 * t657 + 2.0 * t277 * t658);
+    let t758 = p.m5 * (t724 + t732 - p.c5z * t7 * t210 - p.c5z * t7 * t641);
+    let t759 = p.m6
+        * (t278 * t645 + t259 * t666 + t279 * t649 + t268 * t667 + t280 * t653
+            + t277 * t668);
+    let t760 = t278 * t655;
+    let t761 = p.m6
+        * (t756 + t760 + t279 * t657 + t268 * t670 + t280 * t658 + t277 * t671);
+    let t762 = p.m5 * p.c5x * t636;
+    let t763 = p.m6 * (t284 * t635 + t287 * t638 + t288 * t639);
+    let t764 = t284 * t655;
+    let t765 = p.m6
+        * (t764 + t259 * t327 + t287 * t657 + t268 * t288 + t288 * t658 + t277 * t682);
+    let t766 = p.m6 * (p.c6y * t639 - p.c6z * t638);
+    let t767 = p.m6 * (p.c6y * t653 - p.c6z * t649);
+    let t768 = p.m5 * p.c5x * t7 * t213;
+    let t769 = p.m6 * (2.0 * t278 * t666 + 2.0 * t279 * t667 + 2.0 * t280 * t668);
+    let t770 = p.m6 * (2.0 * t760 + 2.0 * t279 * t670 + 2.0 * t280 * t671);
+    let t771 = p.m6
+        * (t764 + t278 * t327 + t287 * t670 + t279 * t288 + t288 * t671 + t280 * t682);
+    let t772 = p.o6x * p.m6 * p.c6y * t7 * t8;
+    let t773 = p.o6x * p.m6 * p.c6z * t7 * t9;
+    let t774 = p.m6 * p.c6x * p.c6y * t7 * t8;
+    let t775 = p.m6 * p.c6x * p.c6z * t7 * t9;
+    let t776 = p.m6 * p.c6y * p.c6y * t6;
+    let t777 = p.m6 * p.c6z * p.c6z * t6;
+    let t778 = t8 * t341;
+    let t779 = t9 * (t8 * t336 - 2.0 * t9 * t337);
+    let t780 = t343 - 0.5 * t344 - 0.5 * t345 - 0.5 * t346 + 0.5 * t347 + 0.5 * t355
+        + 0.5 * t357 + 0.5 * t358 + 0.5 * t359 + 0.5 * t360 + 0.5 * t371 + 0.5 * t372
+        + 0.5 * t373 + 0.5 * t374 + 0.5 * t375 + 0.5 * t398 + 0.5 * t399 + 0.5 * t400
+        + 0.5 * t401 + 0.5 * t402 + 0.5 * t403 + 0.5 * t407 + 0.5 * t430 + 0.5 * t431
+        + 0.5 * t435 + 0.5 * t436 + 0.5 * t437 + 0.5 * t438 + 0.5 * t439;
+    let t781 = 0.5 * t357 + 0.5 * t358 + 0.5 * t359 + 0.5 * t360 + 0.5 * t372
+        + 0.5 * t373 + 0.5 * t374 + 0.5 * t375 + 0.5 * t399 + 0.5 * t400 + 0.5 * t401
+        + 0.5 * t402 + 0.5 * t403 + 0.5 * t407 + 0.5 * t431 + 0.5 * t435 + 0.5 * t436
+        + 0.5 * t437 + 0.5 * t438 + 0.5 * t439 + 0.5 * t440 + 0.5 * t443 + 0.5 * t452
+        + 0.5 * t461;
+    let t782 = 0.5 * t372 + 0.5 * t373 + 0.5 * t374 + 0.5 * t375 + 0.5 * t399
+        + 0.5 * t400 + 0.5 * t401 + 0.5 * t402 + 0.5 * t403 + 0.5 * t407 + 0.5 * t431
+        + 0.5 * t435 + 0.5 * t436 + 0.5 * t437 + 0.5 * t438 + 0.5 * t439 + 0.5 * t462
+        + 0.5 * t471 + 0.5 * t480;
+    let t783 = 0.5 * t486 + 0.5 * t487 + 0.5 * t488 + 0.5 * t489 + 0.5 * t490
+        + 0.5 * t493 + 0.5 * t509 + 0.5 * t510 + 0.5 * t514 + 0.5 * t515 + 0.5 * t516
+        + 0.5 * t517 + 0.5 * t518;
+    let t784 = 0.5 * t524 + 0.5 * t527 + 0.5 * t528 + 0.5 * t529 + 0.5 * t530
+        + 0.5 * t531;
+    let t785 = t532 + t533 + t536 + t537 + t540 + t541 + t542 + t543 + t544 + t545
+        + 0.5 * t546 + 0.5 * t549 + 0.5 * t552 + 0.5 * t567 + 0.5 * t628 + 0.5 * t631
+        + 0.5 * t632 + 0.5 * t633;
+    let t786 = t536 + t537 + t540 + t541 + t542 + t543 + t544 + t545 + 0.5 * t568
+        + 0.5 * t571 + 0.5 * t580 + 0.5 * t660 + 0.5 * t661 + 0.5 * t662;
+    let t787 = 0.5 * t404 + 0.5 * t405 + 0.5 * t406 + 0.5 * t583 + 0.5 * t584
+        + 0.5 * t586 + 0.5 * t587 + 0.5 * t589 + 0.5 * t592 + 0.5 * t601 + 0.5 * t602
+        + 0.5 * t606 + 0.5 * t607 + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t673
+        + 0.5 * t674 + 0.5 * t675 + 0.5 * t676 + 0.5 * t677;
+    let t788 = 0.5 * t432 + 0.5 * t433 + 0.5 * t434 + 0.5 * t617 + 0.5 * t621
+        + 0.5 * t622 + 0.5 * t624 + 0.5 * t625 + 0.5 * t627 + 0.5 * t691;
+    let t789 = t536 + t537 + t540 + t541 + t542 + t543 + t544 + t545 + 0.5 * t634
+        + 0.5 * t637 + 0.5 * t640 + 0.5 * t660 + 0.5 * t663 + 0.5 * t664;
+    let t790 = 0.5 * t404 + 0.5 * t405 + 0.5 * t406 + 0.5 * t584 + 0.5 * t586
+        + 0.5 * t587 + 0.5 * t589 + 0.5 * t592 + 0.5 * t602 + 0.5 * t606 + 0.5 * t607
+        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t642 + 0.5 * t654 + 0.5 * t675
+        + 0.5 * t676 + 0.5 * t677 + 0.5 * t678 + 0.5 * t679;
+    let t791 = 0.5 * t432 + 0.5 * t433 + 0.5 * t434 + 0.5 * t621 + 0.5 * t622
+        + 0.5 * t624 + 0.5 * t625 + 0.5 * t627 + 0.5 * t659 + 0.5 * t692;
+    let t792 = 0.5 * t404 + 0.5 * t405 + 0.5 * t406 + 0.5 * t584 + 0.5 * t586
+        + 0.5 * t587 + 0.5 * t589 + 0.5 * t592 + 0.5 * t602 + 0.5 * t606 + 0.5 * t607
+        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t665 + 0.5 * t669 + 0.5 * t675
+        + 0.5 * t676 + 0.5 * t677 + 0.5 * t680 + 0.5 * t681;
+    let t793 = 0.5 * t432 + 0.5 * t433 + 0.5 * t434 + 0.5 * t621 + 0.5 * t622
+        + 0.5 * t624 + 0.5 * t625 + 0.5 * t627 + 0.5 * t672 + 0.5 * t693;
+    let t794 = 0.5 * t511 + 0.5 * t512 + 0.5 * t513 + 0.5 * t683 + 0.5 * t684
+        + 0.5 * t685 + 0.5 * t687 + 0.5 * t688 + 0.5 * t690 + 0.5 * t694;
+    let t795 = 0.5 * t546 + 0.5 * t549 + 0.5 * t552 + 0.5 * t567 - 0.5 * t628
+        - 0.5 * t631 - 0.5 * t632 - 0.5 * t633;
+    let t796 = 0.5 * t568 + 0.5 * t571 + 0.5 * t580 - 0.5 * t660 - 0.5 * t661
+        - 0.5 * t662;
+    let t797 = 0.5 * t583 - 0.5 * t404 - 0.5 * t405 - 0.5 * t406 + 0.5 * t584
+        + 0.5 * t586 + 0.5 * t587 + 0.5 * t589 + 0.5 * t592 + 0.5 * t601 + 0.5 * t602
+        + 0.5 * t606 + 0.5 * t607 + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 - 0.5 * t673
+        - 0.5 * t674 - 0.5 * t675 - 0.5 * t676 - 0.5 * t677;
+    let t798 = 0.5 * t617 - 0.5 * t432 - 0.5 * t433 - 0.5 * t434 + 0.5 * t621
+        + 0.5 * t622 + 0.5 * t624 + 0.5 * t625 + 0.5 * t627 - 0.5 * t691;
+    let t799 = 0.5 * t695 + 0.5 * t696 + 0.5 * t697 + 0.5 * t698;
+    let t800 = 0.5 * t699 + 0.5 * t700 + 0.5 * t701;
+    let t801 = 0.5 * t703 + 0.5 * t704 + 0.5 * t705 - 0.5 * t706 + 0.5 * t707
+        + 0.5 * t708 + 0.5 * t709 + 0.5 * t710 - 0.5 * t711 + 0.5 * t712 + 0.5 * t713
+        - 0.5 * t714;
+    let t802 = 0.5 * t715 + 0.5 * t716 - 0.5 * t717 + 0.5 * t718 - 0.5 * t719
+        - 0.5 * t720;
+    let t803 = 0.5 * t721 + 0.5 * t722 + 0.5 * t723 + 0.5 * t729 + 0.5 * t730
+        + 0.5 * t731;
+    let t804 = 0.5 * t704 + 0.5 * t705 - 0.5 * t706 + 0.5 * t707 + 0.5 * t709
+        + 0.5 * t710 - 0.5 * t711 + 0.5 * t712 + 0.5 * t713 - 0.5 * t714 + 0.5 * t725
+        + 0.5 * t726 + 0.5 * t736 + 0.5 * t737;
+    let t805 = 0.5 * t716 - 0.5 * t717 + 0.5 * t718 - 0.5 * t719 - 0.5 * t720
+        + 0.5 * t728 + 0.5 * t748;
+    let t806 = 0.5 * t704 + 0.5 * t705 - 0.5 * t706 + 0.5 * t707 + 0.5 * t709
+        + 0.5 * t710 - 0.5 * t711 + 0.5 * t712 + 0.5 * t713 - 0.5 * t714 + 0.5 * t733
+        + 0.5 * t734 + 0.5 * t738 + 0.5 * t739;
+    let t807 = 0.5 * t716 - 0.5 * t717 + 0.5 * t718 - 0.5 * t719 - 0.5 * t720
+        + 0.5 * t735 + 0.5 * t749;
+    let t808 = 0.5 * t339 + 0.5 * t340 - 0.5 * t603 + 0.5 * t604 + 0.5 * t743
+        - 0.5 * t744 + 0.5 * t745 - 0.5 * t746 - 0.5 * t747 + 0.5 * t750;
+    let t809 = 0.5 * t628 - 0.5 * t546 - 0.5 * t549 - 0.5 * t552 - 0.5 * t567
+        + 0.5 * t631 + 0.5 * t632 + 0.5 * t633;
+    let t810 = 0.5 * t634 + 0.5 * t637 + 0.5 * t640 - 0.5 * t660 - 0.5 * t663
+        - 0.5 * t664;
+    let t811 = 0.5 * t584 - 0.5 * t404 - 0.5 * t405 - 0.5 * t406 + 0.5 * t586
+        + 0.5 * t587 + 0.5 * t589 + 0.5 * t592 + 0.5 * t602 + 0.5 * t606 + 0.5 * t607
+        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t642 + 0.5 * t654 - 0.5 * t675
+        - 0.5 * t676 - 0.5 * t677 - 0.5 * t678 - 0.5 * t679;
+    let t812 = 0.5 * t621 - 0.5 * t432 - 0.5 * t433 - 0.5 * t434 + 0.5 * t622
+        + 0.5 * t624 + 0.5 * t625 + 0.5 * t627 + 0.5 * t659 - 0.5 * t692;
+    let t813 = 0.5 * t721 + 0.5 * t722 + 0.5 * t723 - 0.5 * t729 - 0.5 * t730
+        - 0.5 * t731;
+    let t814 = 0.5 * t704 + 0.5 * t705 - 0.5 * t706 + 0.5 * t707 + 0.5 * t709
+        + 0.5 * t710 - 0.5 * t711 + 0.5 * t712 + 0.5 * t713 - 0.5 * t714 + 0.5 * t725
+        + 0.5 * t726 - 0.5 * t736 - 0.5 * t737;
+    let t815 = 0.5 * t716 - 0.5 * t717 + 0.5 * t718 - 0.5 * t719 - 0.5 * t720
+        + 0.5 * t728 - 0.5 * t748;
+    let t816 = 0.5 * t751 + 0.5 * t752 + 0.5 * t753;
+    let t817 = 0.5 * t704 + 0.5 * t705 - 0.5 * t706 + 0.5 * t707 + 0.5 * t709
+        + 0.5 * t710 - 0.5 * t711 + 0.5 * t712 + 0.5 * t713 - 0.5 * t714 + 0.5 * t754
+        + 0.5 * t755;
+    let t818 = 0.5 * t716 - 0.5 * t717 + 0.5 * t718 - 0.5 * t719 - 0.5 * t720
+        + 0.5 * t757;
+    let t819 = 0.5 * t704 + 0.5 * t705 - 0.5 * t706 + 0.5 * t707 + 0.5 * t709
+        + 0.5 * t710 - 0.5 * t711 + 0.5 * t712 + 0.5 * t713 - 0.5 * t714 + 0.5 * t758
+        + 0.5 * t759 + 0.5 * t762 + 0.5 * t763;
+    let t820 = 0.5 * t716 - 0.5 * t717 + 0.5 * t718 - 0.5 * t719 - 0.5 * t720
+        + 0.5 * t761 + 0.5 * t766;
+    let t821 = 0.5 * t339 + 0.5 * t340 - 0.5 * t603 + 0.5 * t604 - 0.5 * t744
+        + 0.5 * t745 - 0.5 * t746 - 0.5 * t747 + 0.5 * t765 + 0.5 * t767;
+    let t822 = 0.5 * t660 - 0.5 * t568 - 0.5 * t571 - 0.5 * t580 + 0.5 * t661
+        + 0.5 * t662;
+    let t823 = 0.5 * t660 - 0.5 * t634 - 0.5 * t637 - 0.5 * t640 + 0.5 * t663
+        + 0.5 * t664;
+    let t824 = 0.5 * t584 - 0.5 * t404 - 0.5 * t405 - 0.5 * t406 + 0.5 * t586
+        + 0.5 * t587 + 0.5 * t589 + 0.5 * t592 + 0.5 * t602 + 0.5 * t606 + 0.5 * t607
+        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t665 + 0.5 * t669 - 0.5 * t675
+        - 0.5 * t676 - 0.5 * t677 - 0.5 * t680 - 0.5 * t681;
+    let t825 = 0.5 * t621 - 0.5 * t432 - 0.5 * t433 - 0.5 * t434 + 0.5 * t622
+        + 0.5 * t624 + 0.5 * t625 + 0.5 * t627 + 0.5 * t672 - 0.5 * t693;
+    let t826 = 0.5 * t729 - 0.5 * t721 - 0.5 * t722 - 0.5 * t723 + 0.5 * t730
+        + 0.5 * t731;
+    let t827 = 0.5 * t704 + 0.5 * t705 - 0.5 * t706 + 0.5 * t707 + 0.5 * t709
+        + 0.5 * t710 - 0.5 * t711 + 0.5 * t712 + 0.5 * t713 - 0.5 * t714 + 0.5 * t733
+        + 0.5 * t734 - 0.5 * t738 - 0.5 * t739;
+    let t828 = 0.5 * t716 - 0.5 * t717 + 0.5 * t718 - 0.5 * t719 - 0.5 * t720
+        + 0.5 * t735 - 0.5 * t749;
+    let t829 = 0.5 * t704 + 0.5 * t705 - 0.5 * t706 + 0.5 * t707 + 0.5 * t709
+        + 0.5 * t710 - 0.5 * t711 + 0.5 * t712 + 0.5 * t713 - 0.5 * t714 + 0.5 * t758
+        + 0.5 * t759 - 0.5 * t762 - 0.5 * t763;
+    let t830 = 0.5 * t716 - 0.5 * t717 + 0.5 * t718 - 0.5 * t719 - 0.5 * t720
+        + 0.5 * t761 - 0.5 * t766;
+    let t831 = 0.5 * t704 + 0.5 * t705 - 0.5 * t706 + 0.5 * t707 + 0.5 * t709
+        + 0.5 * t710 - 0.5 * t711 + 0.5 * t712 + 0.5 * t713 - 0.5 * t714 + t768
+        + 0.5 * t769;
+    let t832 = 0.5 * t716 - 0.5 * t717 + 0.5 * t718 - 0.5 * t719 - 0.5 * t720
+        + 0.5 * t770;
+    let t833 = 0.5 * t339 + 0.5 * t340 - 0.5 * t603 + 0.5 * t604 - 0.5 * t744
+        + 0.5 * t745 - 0.5 * t746 - 0.5 * t747 + 0.5 * t771 + 0.5 * t772 - 0.5 * t773
+        + 0.5 * t774 - 0.5 * t775 + 0.5 * t776 + 0.5 * t777;
+    let t834 = 0.5 * t404 + 0.5 * t405 + 0.5 * t406 - 0.5 * t583 - 0.5 * t584
+        - 0.5 * t586 - 0.5 * t587 - 0.5 * t589 - 0.5 * t592 - 0.5 * t601 - 0.5 * t602
+        - 0.5 * t606 - 0.5 * t607 - 0.5 * t609 - 0.5 * t610 - 0.5 * t612 + 0.5 * t673
+        + 0.5 * t674 + 0.5 * t675 + 0.5 * t676 + 0.5 * t677;
+    let t835 = 0.5 * t404 + 0.5 * t405 + 0.5 * t406 - 0.5 * t584 - 0.5 * t586
+        - 0.5 * t587 - 0.5 * t589 - 0.5 * t592 - 0.5 * t602 - 0.5 * t606 - 0.5 * t607
+        - 0.5 * t609 - 0.5 * t610 - 0.5 * t612 - 0.5 * t642 - 0.5 * t654 + 0.5 * t675
+        + 0.5 * t676 + 0.5 * t677 + 0.5 * t678 + 0.5 * t679;
+    let t836 = 0.5 * t404 + 0.5 * t405 + 0.5 * t406 - 0.5 * t584 - 0.5 * t586
+        - 0.5 * t587 - 0.5 * t589 - 0.5 * t592 - 0.5 * t602 - 0.5 * t606 - 0.5 * t607
+        - 0.5 * t609 - 0.5 * t610 - 0.5 * t612 - 0.5 * t665 - 0.5 * t669 + 0.5 * t675
+        + 0.5 * t676 + 0.5 * t677 + 0.5 * t680 + 0.5 * t681;
+    let t837 = 0.5 * t683 - 0.5 * t511 - 0.5 * t512 - 0.5 * t513 + 0.5 * t684
+        + 0.5 * t685 + 0.5 * t687 + 0.5 * t688 + 0.5 * t690 - 0.5 * t694;
+    let t838 = 0.5 * t706 - 0.5 * t704 - 0.5 * t705 - 0.5 * t707 - 0.5 * t709
+        - 0.5 * t710 + 0.5 * t711 - 0.5 * t712 - 0.5 * t713 + 0.5 * t714 - 0.5 * t725
+        - 0.5 * t726 + 0.5 * t736 + 0.5 * t737;
+    let t839 = 0.5 * t706 - 0.5 * t704 - 0.5 * t705 - 0.5 * t707 - 0.5 * t709
+        - 0.5 * t710 + 0.5 * t711 - 0.5 * t712 - 0.5 * t713 + 0.5 * t714 - 0.5 * t733
+        - 0.5 * t734 + 0.5 * t738 + 0.5 * t739;
+    let t840 = 0.5 * t339 - 0.5 * t340 + 0.5 * t603 - 0.5 * t604 + 0.5 * t743
+        - 0.5 * t744 + 0.5 * t745 - 0.5 * t746 - 0.5 * t747 - 0.5 * t750;
+    let t841 = 0.5 * t706 - 0.5 * t704 - 0.5 * t705 - 0.5 * t707 - 0.5 * t709
+        - 0.5 * t710 + 0.5 * t711 - 0.5 * t712 - 0.5 * t713 + 0.5 * t714 - 0.5 * t758
+        - 0.5 * t759 + 0.5 * t762 + 0.5 * t763;
+    let t842 = 0.5 * t339 - 0.5 * t340 + 0.5 * t603 - 0.5 * t604 - 0.5 * t744
+        + 0.5 * t745 - 0.5 * t746 - 0.5 * t747 + 0.5 * t765 - 0.5 * t767;
+    let t843 = 0.5 * t339 - 0.5 * t340 + 0.5 * t603 - 0.5 * t604 - 0.5 * t744
+        + 0.5 * t745 - 0.5 * t746 - 0.5 * t747 + 0.5 * t771 - 0.5 * t772 + 0.5 * t773
+        - 0.5 * t774 + 0.5 * t775 - 0.5 * t776 - 0.5 * t777;
+    let t844 = 0.5 * t778 + 0.5 * t779;
+    let t845 = 0.5 * t432 + 0.5 * t433 + 0.5 * t434 - 0.5 * t617 - 0.5 * t621
+        - 0.5 * t622 - 0.5 * t624 - 0.5 * t625 - 0.5 * t627 + 0.5 * t691;
+    let t846 = 0.5 * t432 + 0.5 * t433 + 0.5 * t434 - 0.5 * t621 - 0.5 * t622
+        - 0.5 * t624 - 0.5 * t625 - 0.5 * t627 - 0.5 * t659 + 0.5 * t692;
+    let t847 = 0.5 * t432 + 0.5 * t433 + 0.5 * t434 - 0.5 * t621 - 0.5 * t622
+        - 0.5 * t624 - 0.5 * t625 - 0.5 * t627 - 0.5 * t672 + 0.5 * t693;
+    let t848 = 0.5 * t511 + 0.5 * t512 + 0.5 * t513 - 0.5 * t683 - 0.5 * t684
+        - 0.5 * t685 - 0.5 * t687 - 0.5 * t688 - 0.5 * t690 + 0.5 * t694;
+    let t849 = 0.5 * t717 - 0.5 * t716 - 0.5 * t718 + 0.5 * t719 + 0.5 * t720
+        - 0.5 * t728 + 0.5 * t748;
+    let t850 = 0.5 * t717 - 0.5 * t716 - 0.5 * t718 + 0.5 * t719 + 0.5 * t720
+        - 0.5 * t735 + 0.5 * t749;
+    let t851 = 0.5 * t340 - 0.5 * t339 - 0.5 * t603 + 0.5 * t604 - 0.5 * t743
+        + 0.5 * t744 - 0.5 * t745 + 0.5 * t746 + 0.5 * t747 + 0.5 * t750;
+    let t852 = 0.5 * t717 - 0.5 * t716 - 0.5 * t718 + 0.5 * t719 + 0.5 * t720
+        - 0.5 * t761 + 0.5 * t766;
+    let t853 = 0.5 * t340 - 0.5 * t339 - 0.5 * t603 + 0.5 * t604 + 0.5 * t744
+        - 0.5 * t745 + 0.5 * t746 + 0.5 * t747 - 0.5 * t765 + 0.5 * t767;
+    let t854 = 0.5 * t340 - 0.5 * t339 - 0.5 * t603 + 0.5 * t604 + 0.5 * t744
+        - 0.5 * t745 + 0.5 * t746 + 0.5 * t747 - 0.5 * t771 + 0.5 * t772 - 0.5 * t773
+        + 0.5 * t774 - 0.5 * t775 + 0.5 * t776 + 0.5 * t777;
+    let t855 = t7 * t281 + t6 * t325;
+    let t856 = t4
+        * (p.g * t6 * (p.m6 * t326 - t342) + p.g * p.m6 * t7 * t325
+            + p.g * (p.o5x * (-p.m5 - p.m6) - t330));
+    let t857 = p.g * t5 * t333;
+    let t858 = t2 * (t856 + t857 + p.g * (p.o4x * t334 - t335));
+    let t859 = p.g * t6 * (p.m6 * t281 + t342) + p.g * p.m6 * t7 * t284
+        + p.g * (t330 + p.o5x * (p.m5 + p.m6));
+    let t860 = t5 * t859;
+    let t861 = p.g * t4 * t333;
+    let t862 = t860 + t861 + p.g * (p.o4z * t334 - p.m3 * p.c3z);
+    let t863 = t3 * t862;
+    let t864 = t2 * t862;
+    let t865 = t4 * t859;
+    let t866 = p.g * t5 * (t331 + t332 + p.m6 * t327);
+    let t867 = t3 * (t865 + t866 + p.g * (t335 + p.o4x * (p.m4 + p.m5 + p.m6)));
+    let t868 = t860 + t861;
+    let t869 = p.g * p.m6 * t5 * t284 + p.g * p.m6 * t4 * t7 * t324;
+    let t870 = p.i1zz + p.m1 * (p.c1y * p.c1y + p.c1x * p.c1x)
+        + p.m2 * (p.c2y * p.c2y * t0 * t0 + t133 * t133 + p.c2y * p.c2y * t1 * t1)
+        - t1 * t135 + t0 * t137 + p.m3 * (t138 * t138 + t139 * t139 + t142 * t142)
+        + t14 * t145 + t12 * t149 + p.m4 * (t154 * t154 + t155 * t155 + t160 * t160)
+        + t33 * t177 + t22 * t181 + p.m5 * (t187 * t187 + t188 * t188 + t189 * t189)
+        + t66 * t215 + t67 * t216 + t22 * t220
+        + p.m6 * (t242 * t242 + t244 * t244 + t245 * t245) + t66 * t292 + t126 * t294
+        + t127 * t295;
     let t871 = 1.0 / t870;
-    let t872 = p.i4yy + p.m4 * (p.c4z * t177 - p.c4x * t178) + t233 + t234
-        + p.m5 * (p.c5z * t6 * t212 - p.c5z * t7 * t213 + t214 * t215) + t313 + t314
-        - t315 + p.m6 * (t261 * t280 + t270 * t281 + t279 * t282)
-        - t320 * t321 * t862 * t863 * t863 - t864 * t865 * t865 * t866 * t867;
-    let t873 = t227 + t228 + p.m5 * p.c5x * t213 + t316 + t317 - t318
-        + p.m6 * (t261 * t283 + t270 * t286 + t279 * t287)
-        - t320 * t322 * t862 * t863 * t863 - t864 * t865 * t865 * t866 * t868;
-    let t874 = t295 + t296 - t297 + p.m6 * (p.c6y * t279 - p.c6z * t270)
-        - t320 * t323 * t862 * t863 * t863 - t864 * t865 * t865 * t866 * t869;
-    let t875 = p.i4yy + p.m4 * (p.c4z * p.c4z + p.c4x * p.c4x) + t233 + t234
-        + p.m5 * (p.c5z * p.c5z * t6 * t6 + p.c5z * p.c5z * t7 * t7 + t215 * t215) + t313
-        + t314 - t315 + p.m6 * (t280 * t280 + t281 * t281 + t282 * t282)
-        - t321 * t321 * t862 * t863 * t863 - t864 * t865 * t865 * t867 * t867
-        - t870 * t871 * t871 * t872 * t872;
-    let t876 = 1.0 / t875;
-    let t877 = t227 + t228 - p.m5 * p.c5x * p.c5z * t7 + t316 + t317 - t318
-        + p.m6 * (t280 * t283 + t281 * t286 + t282 * t287)
-        - t321 * t322 * t862 * t863 * t863 - t864 * t865 * t865 * t867 * t868
-        - t870 * t871 * t871 * t872 * t873;
-    let t878 = t295 + t296 - t297 - p.o5x * p.m6 * p.c6y * t8 + p.o5x * p.m6 * p.c6z * t9
-        - p.o6x * p.m6 * p.c6y * t6 * t8 + p.o6x * p.m6 * p.c6z * t6 * t9
-        - p.m6 * p.c6x * p.c6y * t6 * t8 + p.m6 * p.c6x * p.c6z * t6 * t9
-        + p.m6 * p.c6y * p.c6y * t7 + p.m6 * p.c6z * p.c6z * t7
-        - t321 * t323 * t862 * t863 * t863 - t864 * t865 * t865 * t867 * t869
-        - t870 * t871 * t871 * t872 * t874;
-    let t879 = p.i5zz + p.i6zz + p.m5 * p.c5x * p.c5x + 2.0 * p.o6x * p.m6 * p.c6x
-        + p.o6x * p.o6x * p.m6 + p.m6 * p.c6x * p.c6x
-        - 2.0 * p.m6 * p.c6y * p.c6z * t8 * t9 + t324 - p.m6 * p.c6y * p.c6y * t9 * t9
-        + p.m6 * p.c6z * p.c6z * t9 * t9 + p.i6yy * t9 * t9 + 2.0 * p.i6yz * t8 * t9
-        - p.i6zz * t9 * t9 - t322 * t322 * t862 * t863 * t863
-        - t864 * t865 * t865 * t868 * t868 - t870 * t871 * t871 * t873 * t873
-        - t875 * t876 * t876 * t877 * t877;
-    let t880 = 1.0 / t879;
-    let t881 = t303 + t304 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
-        - p.m6 * p.c6x * p.c6y * t9 - p.m6 * p.c6x * p.c6z * t8
-        - t322 * t323 * t862 * t863 * t863 - t864 * t865 * t865 * t868 * t869
-        - t870 * t871 * t871 * t873 * t874 - t875 * t876 * t876 * t877 * t878;
-    let t882 = 1.0
-        / (p.i6xx + t324 + p.m6 * p.c6z * p.c6z - t323 * t323 * t862 * t863 * t863
-            - t864 * t865 * t865 * t869 * t869 - t870 * t871 * t871 * t874 * t874
-            - t875 * t876 * t876 * t878 * t878 - t879 * t880 * t880 * t881 * t881);
-    let t883 = -t319 * t863;
-    let t884 = -t320 * t863 - t865 * t866 * t883;
-    let t885 = -t865 * t866;
-    let t886 = -t321 * t863 - t865 * t867 * t883 - t871 * t872 * t884;
-    let t887 = -t865 * t867 - t871 * t872 * t885;
-    let t888 = -t871 * t872;
-    let t889 = -t322 * t863 - t865 * t868 * t883 - t871 * t873 * t884
-        - t876 * t877 * t886;
-    let t890 = -t865 * t868 - t871 * t873 * t885 - t876 * t877 * t887;
-    let t891 = -t871 * t873 - t876 * t877 * t888;
-    let t892 = -t876 * t877;
-    let t893 = -t323 * t863 - t865 * t869 * t883 - t871 * t874 * t884
-        - t876 * t878 * t886 - t880 * t881 * t889;
-    let t894 = -t865 * t869 - t871 * t874 * t885 - t876 * t878 * t887
-        - t880 * t881 * t890;
-    let t895 = -t871 * t874 - t876 * t878 * t888 - t880 * t881 * t891;
-    let t896 = -t876 * t878 - t880 * t881 * t892;
-    let t897 = -t880 * t881;
-    let t898 = t865 * t883 + t871 * t884 * t885 + t876 * t886 * t887 + t880 * t889 * t890
-        + t882 * t893 * t894;
-    let t899 = t871 * t884 + t876 * t886 * t888 + t880 * t889 * t891
-        + t882 * t893 * t895;
-    let t900 = t876 * t886 + t880 * t889 * t892 + t882 * t893 * t896;
-    let t901 = t880 * t889 + t882 * t893 * t897;
-    let t902 = t882 * t893;
-    let t903 = t871 * t885 + t876 * t887 * t888 + t880 * t890 * t891
-        + t882 * t894 * t895;
-    let t904 = t876 * t887 + t880 * t890 * t892 + t882 * t894 * t896;
-    let t905 = t880 * t890 + t882 * t894 * t897;
-    let t906 = t882 * t894;
-    let t907 = t876 * t888 + t880 * t891 * t892 + t882 * t895 * t896;
-    let t908 = t880 * t891 + t882 * t895 * t897;
-    let t909 = t882 * t895;
-    let t910 = t880 * t892 + t882 * t896 * t897;
-    let t911 = t882 * t896;
-    let t912 = t882 * t897;
-    let t913 = u[0]
-        - dq1 * (dq2 * t778 + dq3 * t779 + dq4 * t780 + dq5 * t781 + dq6 * t782)
+    let t872 = (p.i2yz * t0 - p.i2xy * t1
+        + p.m2 * (p.c2x * p.c2y * t1 - p.c2y * p.c2z * t0) + t146 + t147
+        + p.m3 * (t138 * t143 + t142 * t144) + t178 + t179
+        + p.m4 * (t154 * t171 + t160 * t172)
+        + p.m5 * (t187 * t203 + t188 * t207 + t189 * t209) + t228 + t229 + t230
+        + p.m6 * (t242 * t252 + t244 * t254 + t245 * t256) + t311 + t312 + t313) * t871;
+    let t873 = (t146 + t147 + p.m3 * (p.c3z * t138 - p.c3x * t142) + t178 + t179
+        + p.m4 * (t154 * t175 + t160 * t176) + t228 + t229 + t230
+        + p.m5 * (t187 * t210 + t188 * t211 + t189 * t212) + t311 + t312 + t313
+        + p.m6 * (t242 * t259 + t244 * t268 + t245 * t277)) * t871;
+    let t874 = (t178 + t179 + p.m4 * (p.c4z * t154 - p.c4x * t160) + t228 + t229 + t230
+        + p.m5 * (p.c5z * t6 * t187 - p.c5z * t7 * t188 + t189 * t213) + t311 + t312
+        + t313 + p.m6 * (t242 * t278 + t244 * t279 + t245 * t280)) * t871;
+    let t875 = (t217 + t218 + t219 + p.m5 * p.c5x * t188
+        + p.m6 * (t242 * t284 + t244 * t287 + t245 * t288) + t66 * t306 + t126 * t308
+        + t127 * t310) * t871;
+    let t876 = (t289 + t290 + t291 + p.m6 * (p.c6y * t245 - p.c6z * t244)) * t871;
+    let t877 = p.i2yy + p.i3yy + p.i4yy + p.m2 * (p.c2z * p.c2z + p.c2x * p.c2x)
+        + p.m3 * (t143 * t143 + t144 * t144) + p.m4 * (t171 * t171 + t172 * t172)
+        + p.m5 * (t203 * t203 + t207 * t207 + t209 * t209) + t231 + t232
+        + p.m6 * (t252 * t252 + t254 * t254 + t256 * t256) + t314 + t315 - t316
+        - t870 * t872 * t872;
+    let t878 = 1.0 / t877;
+    let t879 = t878
+        * (p.i3yy + p.i4yy + p.m3 * (p.c3z * t143 - p.c3x * t144)
+            + p.m4 * (t171 * t175 + t172 * t176) + t231 + t232
+            + p.m5 * (t203 * t210 + t207 * t211 + t209 * t212) + t314 + t315 - t316
+            + p.m6 * (t252 * t259 + t254 * t268 + t256 * t277) - t870 * t872 * t873);
+    let t880 = t878
+        * (p.i4yy + p.m4 * (p.c4z * t171 - p.c4x * t172) + t231 + t232
+            + p.m5 * (p.c5z * t6 * t203 - p.c5z * t7 * t207 + t209 * t213) + t314 + t315
+            - t316 + p.m6 * (t252 * t278 + t254 * t279 + t256 * t280)
+            - t870 * t872 * t874);
+    let t881 = t878
+        * (t225 + t226 + p.m5 * p.c5x * t207
+            + p.m6 * (t252 * t284 + t254 * t287 + t256 * t288) + t317 + t318 - t319
+            - t870 * t872 * t875);
+    let t882 = t878
+        * (t296 + t297 - t298 + p.m6 * (p.c6y * t256 - p.c6z * t254)
+            - t870 * t872 * t876);
+    let t883 = p.i3yy + p.i4yy + p.m3 * (p.c3z * p.c3z + p.c3x * p.c3x)
+        + p.m4 * (t175 * t175 + t176 * t176) + t231 + t232
+        + p.m5 * (t210 * t210 + t211 * t211 + t212 * t212) + t314 + t315 - t316
+        + p.m6 * (t259 * t259 + t268 * t268 + t277 * t277) - t870 * t873 * t873
+        - t877 * t879 * t879;
+    let t884 = 1.0 / t883;
+    let t885 = t884
+        * (p.i4yy + p.m4 * (p.c4z * t175 - p.c4x * t176) + t231 + t232
+            + p.m5 * (p.c5z * t6 * t210 - p.c5z * t7 * t211 + t212 * t213) + t314 + t315
+            - t316 + p.m6 * (t259 * t278 + t268 * t279 + t277 * t280)
+            - t870 * t873 * t874 - t877 * t879 * t880);
+    let t886 = t884
+        * (t225 + t226 + p.m5 * p.c5x * t211 + t317 + t318 - t319
+            + p.m6 * (t259 * t284 + t268 * t287 + t277 * t288) - t870 * t873 * t875
+            - t877 * t879 * t881);
+    let t887 = t884
+        * (t296 + t297 - t298 + p.m6 * (p.c6y * t277 - p.c6z * t268) - t870 * t873 * t876
+            - t877 * t879 * t882);
+    let t888 = p.i4yy + p.m4 * (p.c4z * p.c4z + p.c4x * p.c4x) + t231 + t232
+        + p.m5 * (p.c5z * p.c5z * t6 * t6 + p.c5z * p.c5z * t7 * t7 + t213 * t213) + t314
+        + t315 - t316 + p.m6 * (t278 * t278 + t279 * t279 + t280 * t280)
+        - t870 * t874 * t874 - t877 * t880 * t880 - t883 * t885 * t885;
+    let t889 = 1.0 / t888;
+    let t890 = t889
+        * (t225 + t226 - p.m5 * p.c5x * p.c5z * t7 + t317 + t318 - t319
+            + p.m6 * (t278 * t284 + t279 * t287 + t280 * t288) - t870 * t874 * t875
+            - t877 * t880 * t881 - t883 * t885 * t886);
+    let t891 = t889
+        * (t296 + t297 - t298 - p.o5x * p.m6 * p.c6y * t8 + p.o5x * p.m6 * p.c6z * t9
+            - p.o6x * p.m6 * p.c6y * t6 * t8 + p.o6x * p.m6 * p.c6z * t6 * t9
+            - p.m6 * p.c6x * p.c6y * t6 * t8 + p.m6 * p.c6x * p.c6z * t6 * t9
+            + p.m6 * p.c6y * p.c6y * t7 + p.m6 * p.c6z * p.c6z * t7 - t870 * t874 * t876
+            - t877 * t880 * t882 - t883 * t885 * t887);
+    let t892 = p.i5zz + p.i6zz + p.m5 * p.c5x * p.c5x + t9 * t341
+        + p.m6 * (t321 + p.c6x * p.c6x + p.o6x * (p.o6x + 2.0 * p.c6x))
+        - t870 * t875 * t875 - t877 * t881 * t881 - t883 * t886 * t886
+        - t888 * t890 * t890;
+    let t893 = 1.0 / t892;
+    let t894 = t893
+        * (t304 + t305 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
+            - p.m6 * p.c6x * p.c6y * t9 - p.m6 * p.c6x * p.c6z * t8 - t870 * t875 * t876
+            - t877 * t881 * t882 - t883 * t886 * t887 - t888 * t890 * t891);
+    let t895 = u[0]
+        - dq1 * (dq2 * t780 + dq3 * t781 + dq4 * t782 + dq5 * t783 + dq6 * t784)
         - dq2
-            * (dq1 * t778
+            * (dq1 * t780
                 + dq2
                     * (p.m2 * (p.c2y * p.c2z * t1 + p.c2x * p.c2y * t0) - p.i2xy * t0
-                        - p.i2yz * t1 + t518 + t519 + p.m3 * (t520 + t521) + t522 + t523
-                        + p.m4 * (t524 + t525)
-                        + p.m5 * (t205 * t369 + t209 * t376 + t211 * t379) + t526 + t527
-                        + t528 + p.m6 * (t254 * t402 + t256 * t408 + t258 * t411) + t529
-                        + t530 + t531) + dq3 * t783 + dq4 * t784 + dq5 * t785
-                + dq6 * t786)
+                        - p.i2yz * t1 + t532 + t533 + p.m3 * (t534 + t535) + t536 + t537
+                        + p.m4 * (t538 + t539)
+                        + p.m5 * (t203 * t387 + t207 * t394 + t209 * t397) + t540 + t541
+                        + t542 + p.m6 * (t252 * t420 + t254 * t426 + t256 * t429) + t543
+                        + t544 + t545) + dq3 * t785 + dq4 * t786 + dq5 * t787
+                + dq6 * t788)
         - dq3
-            * (dq1 * t779 + dq2 * t783
+            * (dq1 * t781 + dq2 * t785
                 + dq3
-                    * (t518 + t519 + t522 + t523 + t526 + t527 + t528 + t529 + t530
-                        + t531 + t615 + t618
-                        + p.m5 * (t212 * t430 + t213 * t432 + t214 * t433)
-                        + p.m6 * (t261 * t439 + t270 * t441 + t279 * t442)) + dq4 * t787
-                + dq5 * t788 + dq6 * t789)
+                    * (t532 + t533 + t536 + t537 + t540 + t541 + t542 + t543 + t544
+                        + t545 + t628 + t631
+                        + p.m5 * (t210 * t448 + t211 * t450 + t212 * t451)
+                        + p.m6 * (t259 * t457 + t268 * t459 + t277 * t460)) + dq4 * t789
+                + dq5 * t790 + dq6 * t791)
         - dq4
-            * (dq1 * t780 + dq2 * t784 + dq3 * t787
+            * (dq1 * t782 + dq2 * t786 + dq3 * t789
                 + dq4
-                    * (t522 + t523 + t526 + t527 + t528 + t529 + t530 + t531 + t647
-                        + p.m5 * (p.c5z * t6 * t449 - p.c5z * t7 * t451 + t215 * t452)
-                        + p.m6 * (t280 * t458 + t281 * t460 + t282 * t461)) + dq5 * t790
-                + dq6 * t791)
+                    * (t536 + t537 + t540 + t541 + t542 + t543 + t544 + t545 + t660
+                        + p.m5 * (p.c5z * t6 * t467 - p.c5z * t7 * t469 + t213 * t470)
+                        + p.m6 * (t278 * t476 + t279 * t478 + t280 * t479)) + dq5 * t792
+                + dq6 * t793)
         - dq5
-            * (dq1 * t781 + dq2 * t785 + dq3 * t788 + dq4 * t790
+            * (dq1 * t783 + dq2 * t787 + dq3 * t790 + dq4 * t792
                 + dq5
-                    * (t473 + t474 + p.m5 * p.c5x * t466
-                        + p.m6 * (t283 * t490 + t286 * t493 + t287 * t494) + t67 * t305
-                        + t307 * t476 + t309 * t480) + dq6 * t792)
+                    * (t491 + t492 + p.m5 * p.c5x * t484
+                        + p.m6 * (t284 * t504 + t287 * t507 + t288 * t508) + t67 * t306
+                        + t308 * t494 + t310 * t498) + dq6 * t794)
         - dq6
-            * (dq1 * t782 + dq2 * t786 + dq3 * t789 + dq4 * t791 + dq5 * t792
-                + dq6 * (t511 + t512 + p.m6 * (p.c6y * t509 - p.c6z * t508)));
-    let t914 = u[1] - p.g * p.m2 * (-t133 - t134) - p.g * p.m3 * (t853 - t13 + t854)
-        - p.g * p.m4 * (t29 - t13 - t28 - t30 - t31 + t855 + t856)
-        - p.g * p.m5
-            * (t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60 + t857 + t858)
-        - p.g * p.m6
-            * (t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115
-                + t116 + t859 + t860 + t861)
+            * (dq1 * t784 + dq2 * t788 + dq3 * t791 + dq4 * t793 + dq5 * t794
+                + dq6 * (t525 + t526 + p.m6 * (p.c6y * t523 - p.c6z * t522)));
+    let t896 = u[1]
+        - t0
+            * (t858 + t863 + p.g * (p.o3x * (-p.m3 - p.m4 - p.m5 - p.m6) - p.m2 * p.c2x))
+        - t1 * (t864 + t867 - p.g * p.m2 * p.c2z)
         - dq1
             * (dq1
-                * (0.5 * t326 - t325 + 0.5 * t327 + 0.5 * t328 - 0.5 * t329 - 0.5 * t337
-                    - 0.5 * t339 - 0.5 * t340 - 0.5 * t341 - 0.5 * t342 - 0.5 * t353
-                    - 0.5 * t354 - 0.5 * t355 - 0.5 * t356 - 0.5 * t357 - 0.5 * t380
-                    - 0.5 * t381 - 0.5 * t382 - 0.5 * t383 - 0.5 * t384 - 0.5 * t385
-                    - 0.5 * t389 - 0.5 * t412 - 0.5 * t413 - 0.5 * t417 - 0.5 * t418
-                    - 0.5 * t419 - 0.5 * t420 - 0.5 * t421) + dq3 * t793 + dq4 * t794
-                + dq5 * t795 + dq6 * t796)
-        - dq2 * (dq3 * t797 + dq4 * t798 + dq5 * t799 + dq6 * t800)
+                * (0.5 * t344 - t343 + 0.5 * t345 + 0.5 * t346 - 0.5 * t347 - 0.5 * t355
+                    - 0.5 * t357 - 0.5 * t358 - 0.5 * t359 - 0.5 * t360 - 0.5 * t371
+                    - 0.5 * t372 - 0.5 * t373 - 0.5 * t374 - 0.5 * t375 - 0.5 * t398
+                    - 0.5 * t399 - 0.5 * t400 - 0.5 * t401 - 0.5 * t402 - 0.5 * t403
+                    - 0.5 * t407 - 0.5 * t430 - 0.5 * t431 - 0.5 * t435 - 0.5 * t436
+                    - 0.5 * t437 - 0.5 * t438 - 0.5 * t439) + dq3 * t795 + dq4 * t796
+                + dq5 * t797 + dq6 * t798)
+        - dq2 * (dq3 * t799 + dq4 * t800 + dq5 * t801 + dq6 * t802)
         - dq3
-            * (dq1 * t793 + dq2 * t797
+            * (dq1 * t795 + dq2 * t799
                 + dq3
                     * (p.m3 * (p.o3x * p.c3z * t2 - p.o3x * p.c3x * t3)
-                        + p.m4 * (t177 * t533 + t178 * t534)
-                        + p.m5 * (t212 * t536 + t213 * t537 + t214 * t534)
-                        + p.m6 * (t261 * t547 + t270 * t551 + t279 * t552)) + dq4 * t801
-                + dq5 * t802 + dq6 * t803)
+                        + p.m4 * (t175 * t547 + t176 * t548)
+                        + p.m5 * (t210 * t550 + t211 * t551 + t212 * t548)
+                        + p.m6 * (t259 * t561 + t268 * t565 + t277 * t566)) + dq4 * t803
+                + dq5 * t804 + dq6 * t805)
         - dq4
-            * (dq1 * t794 + dq2 * t798 + dq3 * t801
+            * (dq1 * t796 + dq2 * t800 + dq3 * t803
                 + dq4
-                    * (p.m4 * (p.c4z * t167 - p.c4x * t172)
-                        + p.m5 * (p.c5z * t6 * t555 - p.c5z * t7 * t556 + t172 * t215)
-                        + p.m6 * (t280 * t562 + t281 * t564 + t282 * t565)) + dq5 * t804
-                + dq6 * t805)
+                    * (p.m4 * (p.c4z * t165 - p.c4x * t170)
+                        + p.m5 * (p.c5z * t6 * t569 - p.c5z * t7 * t570 + t170 * t213)
+                        + p.m6 * (t278 * t576 + t279 * t578 + t280 * t579)) + dq5 * t806
+                + dq6 * t807)
         - dq5
-            * (dq1 * t795 + dq2 * t799 + dq3 * t802 + dq4 * t804
+            * (dq1 * t797 + dq2 * t801 + dq3 * t804 + dq4 * t806
                 + dq5
-                    * (t576 - t577 + p.m5 * p.c5x * t567
-                        + p.m6 * (t283 * t583 + t286 * t585 + t287 * t586) + t731 - t732
-                        + t733) + dq6 * t806)
+                    * (t590 - t591 + p.m5 * p.c5x * t581
+                        + p.m6 * (t284 * t597 + t287 * t599 + t288 * t600) + t740 - t741
+                        + t742) + dq6 * t808)
         - dq6
-            * (dq1 * t796 + dq2 * t800 + dq3 * t803 + dq4 * t805 + dq5 * t806
-                + dq6 * (p.m6 * (p.c6y * t603 - p.c6z * t602) - t605 - t606));
-    let t915 = u[2] - p.g * p.m3 * (t853 + t854)
-        - p.g * p.m4 * (t29 - t28 - t30 - t31 + t855 + t856)
-        - p.g * p.m5 * (t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60 + t857 + t858)
-        - p.g * p.m6
-            * (t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115 + t116
-                + t859 + t860 + t861)
+            * (dq1 * t798 + dq2 * t802 + dq3 * t805 + dq4 * t807 + dq5 * t808
+                + dq6 * (p.m6 * (p.c6y * t616 - p.c6z * t615) - t618 - t619))
+        - t872 * t895;
+    let t897 = u[2] - t0 * (t858 + t863) - t1 * (t864 + t867)
         - dq1
             * (dq1
-                * (-0.5 * t339 - 0.5 * t340 - 0.5 * t341 - 0.5 * t342 - 0.5 * t354
-                    - 0.5 * t355 - 0.5 * t356 - 0.5 * t357 - 0.5 * t381 - 0.5 * t382
-                    - 0.5 * t383 - 0.5 * t384 - 0.5 * t385 - 0.5 * t389 - 0.5 * t413
-                    - 0.5 * t417 - 0.5 * t418 - 0.5 * t419 - 0.5 * t420 - 0.5 * t421
-                    - 0.5 * t422 - 0.5 * t425 - 0.5 * t434 - 0.5 * t443) + dq2 * t807
-                + dq4 * t808 + dq5 * t809 + dq6 * t810)
+                * (-0.5 * t357 - 0.5 * t358 - 0.5 * t359 - 0.5 * t360 - 0.5 * t372
+                    - 0.5 * t373 - 0.5 * t374 - 0.5 * t375 - 0.5 * t399 - 0.5 * t400
+                    - 0.5 * t401 - 0.5 * t402 - 0.5 * t403 - 0.5 * t407 - 0.5 * t431
+                    - 0.5 * t435 - 0.5 * t436 - 0.5 * t437 - 0.5 * t438 - 0.5 * t439
+                    - 0.5 * t440 - 0.5 * t443 - 0.5 * t452 - 0.5 * t461) + dq2 * t809
+                + dq4 * t810 + dq5 * t811 + dq6 * t812)
         - dq2
-            * (dq1 * t807 + dq2 * (-0.5 * t686 - 0.5 * t687 - 0.5 * t688 - 0.5 * t689)
-                + dq4 * t811 + dq5 * t812 + dq6 * t813)
-        - dq3 * (dq4 * t814 + dq5 * t815 + dq6 * t816)
+            * (dq1 * t809 + dq2 * (-0.5 * t695 - 0.5 * t696 - 0.5 * t697 - 0.5 * t698)
+                + dq4 * t813 + dq5 * t814 + dq6 * t815)
+        - dq3 * (dq4 * t816 + dq5 * t817 + dq6 * t818)
         - dq4
-            * (dq1 * t808 + dq2 * t811 + dq3 * t814
+            * (dq1 * t810 + dq2 * t813 + dq3 * t816
                 + dq4
-                    * (p.m4 * (p.c4z * t175 - p.c4x * t176)
-                        + p.m5 * (p.c5z * t6 * t622 - p.c5z * t7 * t623 + t176 * t215)
-                        + p.m6 * (t280 * t622 + t281 * t625 + t282 * t626)) + dq5 * t817
-                + dq6 * t818)
+                    * (p.m4 * (p.c4z * t173 - p.c4x * t174)
+                        + p.m5 * (p.c5z * t6 * t635 - p.c5z * t7 * t636 + t174 * t213)
+                        + p.m6 * (t278 * t635 + t279 * t638 + t280 * t639)) + dq5 * t819
+                + dq6 * t820)
         - dq5
-            * (dq1 * t809 + dq2 * t812 + dq3 * t815 + dq4 * t817
+            * (dq1 * t811 + dq2 * t814 + dq3 * t817 + dq4 * t819
                 + dq5
-                    * (t576 - t577 + t731 - t732 + t733 + p.m5 * p.c5x * t628
-                        + p.m6 * (t283 * t632 + t286 * t636 + t287 * t640)) + dq6 * t819)
+                    * (t590 - t591 + t740 - t741 + t742 + p.m5 * p.c5x * t641
+                        + p.m6 * (t284 * t645 + t287 * t649 + t288 * t653)) + dq6 * t821)
         - dq6
-            * (dq1 * t810 + dq2 * t813 + dq3 * t816 + dq4 * t818 + dq5 * t819
-                + dq6 * (p.m6 * (p.c6y * t645 - p.c6z * t644) - t605 - t606));
-    let t916 = u[3] - p.g * p.m4 * (t855 + t856)
-        - p.g * p.m5 * (t58 - t57 + t59 + t60 + t857 + t858)
-        - p.g * p.m6
-            * (t58 - t57 + t59 + t60 - t113 + t114 + t115 + t116 + t859 + t860 + t861)
+            * (dq1 * t812 + dq2 * t815 + dq3 * t818 + dq4 * t820 + dq5 * t821
+                + dq6 * (p.m6 * (p.c6y * t658 - p.c6z * t657) - t618 - t619))
+        - t873 * t895 - t879 * t896;
+    let t898 = u[3] - t0 * (t2 * (t856 + t857) + t3 * t868)
+        - t1 * (t2 * t868 + t3 * (t865 + t866))
         - dq1
             * (dq1
-                * (-0.5 * t354 - 0.5 * t355 - 0.5 * t356 - 0.5 * t357 - 0.5 * t381
-                    - 0.5 * t382 - 0.5 * t383 - 0.5 * t384 - 0.5 * t385 - 0.5 * t389
-                    - 0.5 * t413 - 0.5 * t417 - 0.5 * t418 - 0.5 * t419 - 0.5 * t420
-                    - 0.5 * t421 - 0.5 * t444 - 0.5 * t453 - 0.5 * t462) + dq2 * t820
-                + dq3 * t821 + dq5 * t822 + dq6 * t823)
+                * (-0.5 * t372 - 0.5 * t373 - 0.5 * t374 - 0.5 * t375 - 0.5 * t399
+                    - 0.5 * t400 - 0.5 * t401 - 0.5 * t402 - 0.5 * t403 - 0.5 * t407
+                    - 0.5 * t431 - 0.5 * t435 - 0.5 * t436 - 0.5 * t437 - 0.5 * t438
+                    - 0.5 * t439 - 0.5 * t462 - 0.5 * t471 - 0.5 * t480) + dq2 * t822
+                + dq3 * t823 + dq5 * t824 + dq6 * t825)
         - dq2
-            * (dq1 * t820 + dq2 * (-0.5 * t690 - 0.5 * t691 - 0.5 * t692) + dq3 * t824
-                + dq5 * t825 + dq6 * t826)
+            * (dq1 * t822 + dq2 * (-0.5 * t699 - 0.5 * t700 - 0.5 * t701) + dq3 * t826
+                + dq5 * t827 + dq6 * t828)
         - dq3
-            * (dq1 * t821 + dq2 * t824 + dq3 * (-0.5 * t743 - 0.5 * t744 - 0.5 * t745)
-                + dq5 * t827 + dq6 * t828) - dq4 * (dq5 * t829 + dq6 * t830)
+            * (dq1 * t823 + dq2 * t826 + dq3 * (-0.5 * t751 - 0.5 * t752 - 0.5 * t753)
+                + dq5 * t829 + dq6 * t830) - dq4 * (dq5 * t831 + dq6 * t832)
         - dq5
-            * (dq1 * t822 + dq2 * t825 + dq3 * t827 + dq4 * t829
+            * (dq1 * t824 + dq2 * t827 + dq3 * t829 + dq4 * t831
                 + dq5
-                    * (t576 - t577 + t731 - t732 + t733 - p.m5 * p.c5x * p.c5z * t6
-                        + p.m6 * (t283 * t653 + t286 * t654 + t287 * t655)) + dq6 * t831)
+                    * (t590 - t591 + t740 - t741 + t742 - p.m5 * p.c5x * p.c5z * t6
+                        + p.m6 * (t284 * t666 + t287 * t667 + t288 * t668)) + dq6 * t833)
         - dq6
-            * (dq1 * t823 + dq2 * t826 + dq3 * t828 + dq4 * t830 + dq5 * t831
+            * (dq1 * t825 + dq2 * t828 + dq3 * t830 + dq4 * t832 + dq5 * t833
                 + dq6
-                    * (p.o5x * p.m6 * p.c6y * t9 - t605 - t606
+                    * (p.o5x * p.m6 * p.c6y * t9 - t618 - t619
                         + p.o5x * p.m6 * p.c6z * t8 + p.o6x * p.m6 * p.c6y * t6 * t9
                         + p.o6x * p.m6 * p.c6z * t6 * t8 + p.m6 * p.c6x * p.c6y * t6 * t9
-                        + p.m6 * p.c6x * p.c6z * t6 * t8));
-    let t917 = u[4] - p.g * p.m5 * p.c5x * t67
-        - p.g * p.m6
-            * (t481 + t482 + t483 - t484 + p.c6x * t67 + p.c6y * t476 + p.c6z * t480)
+                        + p.m6 * p.c6x * p.c6z * t6 * t8)) - t874 * t895 - t880 * t896
+        - t885 * t897;
+    let t899 = u[4]
+        - p.g
+            * (p.m6
+                * (t0 * (t2 * t5 * t855 + t3 * t4 * t855)
+                    + t1 * (t2 * t4 * t855 + t3 * t5 * (t7 * t326 + t6 * t284)))
+                + p.m5 * p.c5x * t7
+                    * (t0 * (t2 * t5 + t3 * t4) + t1 * (t2 * t4 - t3 * t5)))
         - dq1
             * (dq1
-                * (-0.5 * t468 - 0.5 * t469 - 0.5 * t470 - 0.5 * t471 - 0.5 * t472
-                    - 0.5 * t475 - 0.5 * t495 - 0.5 * t496 - 0.5 * t500 - 0.5 * t501
-                    - 0.5 * t502 - 0.5 * t503 - 0.5 * t504) + dq2 * t832 + dq3 * t833
-                + dq4 * t834 + dq6 * t835)
+                * (-0.5 * t486 - 0.5 * t487 - 0.5 * t488 - 0.5 * t489 - 0.5 * t490
+                    - 0.5 * t493 - 0.5 * t509 - 0.5 * t510 - 0.5 * t514 - 0.5 * t515
+                    - 0.5 * t516 - 0.5 * t517 - 0.5 * t518) + dq2 * t834 + dq3 * t835
+                + dq4 * t836 + dq6 * t837)
         - dq2
-            * (dq1 * t832
+            * (dq1 * t834
                 + dq2
-                    * (0.5 * t697 - 0.5 * t694 - 0.5 * t695 - 0.5 * t696 - 0.5 * t698
-                        - 0.5 * t699 - 0.5 * t700 - 0.5 * t701 + 0.5 * t702 - 0.5 * t703
-                        - 0.5 * t704 + 0.5 * t705) + dq3 * t836 + dq4 * t837
-                + dq6 * t838)
+                    * (0.5 * t706 - 0.5 * t703 - 0.5 * t704 - 0.5 * t705 - 0.5 * t707
+                        - 0.5 * t708 - 0.5 * t709 - 0.5 * t710 + 0.5 * t711 - 0.5 * t712
+                        - 0.5 * t713 + 0.5 * t714) + dq3 * t838 + dq4 * t839
+                + dq6 * t840)
         - dq3
-            * (dq1 * t833 + dq2 * t836
+            * (dq1 * t835 + dq2 * t838
                 + dq3
-                    * (0.5 * t697 - 0.5 * t695 - 0.5 * t696 - 0.5 * t698 - 0.5 * t700
-                        - 0.5 * t701 + 0.5 * t702 - 0.5 * t703 - 0.5 * t704 + 0.5 * t705
-                        - 0.5 * t746 - 0.5 * t747) + dq4 * t839 + dq6 * t840)
+                    * (0.5 * t706 - 0.5 * t704 - 0.5 * t705 - 0.5 * t707 - 0.5 * t709
+                        - 0.5 * t710 + 0.5 * t711 - 0.5 * t712 - 0.5 * t713 + 0.5 * t714
+                        - 0.5 * t754 - 0.5 * t755) + dq4 * t841 + dq6 * t842)
         - dq4
-            * (dq1 * t834 + dq2 * t837 + dq3 * t839
+            * (dq1 * t836 + dq2 * t839 + dq3 * t841
                 + dq4
-                    * (0.5 * t697 - 0.5 * t695 - 0.5 * t696 - 0.5 * t698 - 0.5 * t700
-                        - 0.5 * t701 + 0.5 * t702 - 0.5 * t703 - 0.5 * t704 + 0.5 * t705
-                        - t760 - 0.5 * t761) + dq6 * t841) - dq5 * dq6 * t842
+                    * (0.5 * t706 - 0.5 * t704 - 0.5 * t705 - 0.5 * t707 - 0.5 * t709
+                        - 0.5 * t710 + 0.5 * t711 - 0.5 * t712 - 0.5 * t713 + 0.5 * t714
+                        - t768 - 0.5 * t769) + dq6 * t843) - dq5 * dq6 * t844
         - dq6
-            * (dq1 * t835 + dq2 * t838 + dq3 * t840 + dq4 * t841 + dq5 * t842
+            * (dq1 * t837 + dq2 * t840 + dq3 * t842 + dq4 * t843 + dq5 * t844
                 + dq6
-                    * (t672 - t673 - p.o6x * p.m6 * p.c6y * t8
+                    * (t328 - t329 - p.o6x * p.m6 * p.c6y * t8
                         + p.o6x * p.m6 * p.c6z * t9 - p.m6 * p.c6x * p.c6y * t8
-                        + p.m6 * p.c6x * p.c6z * t9));
-    let t918 = p.g * p.m6 * p.c6y * t0 * t2 * t5 * t7 * t9
-        - p.g * p.m6 * p.c6y * t0 * t2 * t4 * t8
-        + p.g * p.m6 * p.c6y * t0 * t3 * t4 * t7 * t9
-        + p.g * p.m6 * p.c6y * t0 * t3 * t5 * t8
-        + p.g * p.m6 * p.c6y * t1 * t2 * t4 * t7 * t9
-        + p.g * p.m6 * p.c6y * t1 * t2 * t5 * t8 + p.g * p.m6 * p.c6y * t1 * t3 * t4 * t8
-        - p.g * p.m6 * p.c6y * t1 * t3 * t5 * t7 * t9
-        + p.g * p.m6 * p.c6z * t0 * t2 * t4 * t9
-        + p.g * p.m6 * p.c6z * t0 * t2 * t5 * t7 * t8
-        + p.g * p.m6 * p.c6z * t0 * t3 * t4 * t7 * t8
-        - p.g * p.m6 * p.c6z * t0 * t3 * t5 * t9
-        + p.g * p.m6 * p.c6z * t1 * t2 * t4 * t7 * t8
-        - p.g * p.m6 * p.c6z * t1 * t2 * t5 * t9 - p.g * p.m6 * p.c6z * t1 * t3 * t4 * t9
-        - p.g * p.m6 * p.c6z * t1 * t3 * t5 * t7 * t8 + u[5]
-        - dq1
-            * (dq1
-                * (-0.5 * t510 - 0.5 * t513 - 0.5 * t514 - 0.5 * t515 - 0.5 * t516
-                    - 0.5 * t517) + dq2 * t843 + dq3 * t844 + dq4 * t845 + dq5 * t846)
-        - dq2
-            * (dq1 * t843
-                + dq2
-                    * (0.5 * t708 - 0.5 * t706 - 0.5 * t707 - 0.5 * t709 + 0.5 * t710
-                        + 0.5 * t711) + dq3 * t847 + dq4 * t848 + dq5 * t849)
-        - dq3
-            * (dq1 * t844 + dq2 * t847
-                + dq3
-                    * (0.5 * t708 - 0.5 * t707 - 0.5 * t709 + 0.5 * t710 + 0.5 * t711
-                        - 0.5 * t749) + dq4 * t850 + dq5 * t851)
-        - dq4
-            * (dq1 * t845 + dq2 * t848 + dq3 * t850
-                + dq4
-                    * (0.5 * t708 - 0.5 * t707 - 0.5 * t709 + 0.5 * t710 + 0.5 * t711
-                        - 0.5 * t762) + dq5 * t852)
-        - dq5
-            * (dq1 * t846 + dq2 * t849 + dq3 * t851 + dq4 * t852
-                + dq5 * (t771 - t770 + t772 - t773 - t774 + t775 - t776 + t777));
+                        + p.m6 * p.c6x * p.c6z * t9)) - t875 * t895 - t881 * t896
+        - t886 * t897 - t890 * t898;
+    let t900 = (1.0
+        / (p.i6xx + p.m6 * (t320 + t321) - t870 * t876 * t876 - t877 * t882 * t882
+            - t883 * t887 * t887 - t888 * t891 * t891 - t892 * t894 * t894))
+        * (u[5]
+            - t0
+                * (t2 * (p.g * p.m6 * t4 * t325 + p.g * p.m6 * t5 * t7 * t324)
+                    + t3 * t869)
+            - t1
+                * (t2 * t869
+                    + t3 * (p.g * p.m6 * t4 * t284 + p.g * p.m6 * t5 * t7 * t327))
+            - dq1
+                * (dq1
+                    * (-0.5 * t524 - 0.5 * t527 - 0.5 * t528 - 0.5 * t529 - 0.5 * t530
+                        - 0.5 * t531) + dq2 * t845 + dq3 * t846 + dq4 * t847
+                    + dq5 * t848)
+            - dq2
+                * (dq1 * t845
+                    + dq2
+                        * (0.5 * t717 - 0.5 * t715 - 0.5 * t716 - 0.5 * t718 + 0.5 * t719
+                            + 0.5 * t720) + dq3 * t849 + dq4 * t850 + dq5 * t851)
+            - dq3
+                * (dq1 * t846 + dq2 * t849
+                    + dq3
+                        * (0.5 * t717 - 0.5 * t716 - 0.5 * t718 + 0.5 * t719 + 0.5 * t720
+                            - 0.5 * t757) + dq4 * t852 + dq5 * t853)
+            - dq4
+                * (dq1 * t847 + dq2 * t850 + dq3 * t852
+                    + dq4
+                        * (0.5 * t717 - 0.5 * t716 - 0.5 * t718 + 0.5 * t719 + 0.5 * t720
+                            - 0.5 * t770) + dq5 * t854)
+            - dq5
+                * (dq1 * t848 + dq2 * t851 + dq3 * t853 + dq4 * t854
+                    + dq5 * (-0.5 * t778 - 0.5 * t779)) - t876 * t895 - t882 * t896
+            - t887 * t897 - t891 * t898 - t894 * t899);
+    let t901 = t893 * t899 - t894 * t900;
+    let t902 = t889 * t898 - t890 * t901 - t891 * t900;
+    let t903 = t884 * t897 - t885 * t902 - t886 * t901 - t887 * t900;
+    let t904 = t878 * t896 - t879 * t903 - t880 * t902 - t881 * t901 - t882 * t900;
     [
         dq1,
         dq2,
@@ -4701,22 +4628,13 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         dq4,
         dq5,
         dq6,
-        (t863 + t865 * t883 * t883 + t871 * t884 * t884 + t876 * t886 * t886
-            + t880 * t889 * t889 + t882 * t893 * t893) * t913 + t898 * t914 + t899 * t915
-            + t900 * t916 + t901 * t917 + t902 * t918,
-        t898 * t913
-            + (t865 + t871 * t885 * t885 + t876 * t887 * t887 + t880 * t890 * t890
-                + t882 * t894 * t894) * t914 + t903 * t915 + t904 * t916 + t905 * t917
-            + t906 * t918,
-        t899 * t913 + t903 * t914
-            + (t871 + t876 * t888 * t888 + t880 * t891 * t891 + t882 * t895 * t895)
-                * t915 + t907 * t916 + t908 * t917 + t909 * t918,
-        t900 * t913 + t904 * t914 + t907 * t915
-            + (t876 + t880 * t892 * t892 + t882 * t896 * t896) * t916 + t910 * t917
-            + t911 * t918,
-        t901 * t913 + t905 * t914 + t908 * t915 + t910 * t916
-            + (t880 + t882 * t897 * t897) * t917 + t912 * t918,
-        t902 * t913 + t906 * t914 + t909 * t915 + t911 * t916 + t912 * t917 + t882 * t918,
+        t871 * t895 - t872 * t904 - t873 * t903 - t874 * t902 - t875 * t901
+            - t876 * t900,
+        t904,
+        t903,
+        t902,
+        t901,
+        t900,
     ]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
@@ -5136,874 +5054,855 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t314 = t7 * t303;
     let t315 = t6 * t8 * t305;
     let t316 = t6 * t9 * t307;
-    let t317 = p.i2yz * t0 - p.i2xy * t1
-        + p.m2 * (p.c2x * p.c2y * t1 - p.c2y * p.c2z * t0) + t146 + t147
-        + p.m3 * (t138 * t143 + t142 * t144) + t178 + t179
-        + p.m4 * (t154 * t171 + t160 * t172)
-        + p.m5 * (t187 * t203 + t188 * t207 + t189 * t209) + t228 + t229 + t230
-        + p.m6 * (t242 * t252 + t244 * t254 + t245 * t256) + t308 + t309 + t310;
-    let t318 = t146 + t147 + p.m3 * (p.c3z * t138 - p.c3x * t142) + t178 + t179
-        + p.m4 * (t154 * t175 + t160 * t176) + t228 + t229 + t230
-        + p.m5 * (t187 * t210 + t188 * t211 + t189 * t212) + t308 + t309 + t310
-        + p.m6 * (t242 * t259 + t244 * t268 + t245 * t277);
-    let t319 = t178 + t179 + p.m4 * (p.c4z * t154 - p.c4x * t160) + t228 + t229 + t230
-        + p.m5 * (p.c5z * t6 * t187 - p.c5z * t7 * t188 + t189 * t213) + t308 + t309
-        + t310 + p.m6 * (t242 * t278 + t244 * t279 + t245 * t280);
-    let t320 = t217 + t218 + t219 + p.m5 * p.c5x * t188
-        + p.m6 * (t242 * t281 + t244 * t284 + t245 * t285) + t66 * t303 + t126 * t305
-        + t127 * t307;
-    let t321 = t286 + t287 + t288 + p.m6 * (p.c6y * t245 - p.c6z * t244);
-    let t322 = p.m6 * p.c6y * p.c6y;
-    let t323 = p.m2 * t133 * (p.c2z * t0 - p.c2x * t1);
-    let t324 = t0 * t135;
-    let t325 = t1 * (-t136 - p.i2xx * t0);
-    let t326 = t1 * t137;
-    let t327 = t0 * (-t134 - p.i2zz * t1);
-    let t328 = t140 + t141;
-    let t329 = t138 * t328;
-    let t330 = p.c3x * t1 * t2;
-    let t331 = p.c3x * t0 * t3;
-    let t332 = p.c3z * t1 * t3;
-    let t333 = p.c3z * t0 * t2;
-    let t334 = t138 * t142;
-    let t335 = p.m3
-        * (2.0 * t329 + 2.0 * t139 * (t333 - t15 - t330 - t331 - t332) + 2.0 * t334);
-    let t336 = t11 - t10;
-    let t337 = t145 * t336;
-    let t338 = t14 * (t148 + p.i3xx * t336);
-    let t339 = t14 * t149;
-    let t340 = t12 * (p.i3xz * t336 + p.i3zz * t14);
-    let t341 = t156 + t157 + t158 - t159;
-    let t342 = t154 * t341;
-    let t343 = t33 * t152;
-    let t344 = t32 * t33;
-    let t345 = t36 - t15 - t34 - t35 - t37;
-    let t346 = t19 - t18 + t20 + t21;
-    let t347 = t38 * t346;
-    let t348 = t29 - t13 - t28 - t30 - t31;
-    let t349 = t153 * t346;
-    let t350 = t154 * t160;
-    let t351 = p.m4
-        * (2.0 * t342
+    let t317 = p.c6z * p.c6z;
+    let t318 = p.c6y * p.c6y;
+    let t319 = p.c6y * t9 + p.c6z * t8;
+    let t320 = p.i6xy * t8;
+    let t321 = p.i6xz * t9;
+    let t322 = p.i6yy - p.i6zz + p.m6 * (t317 - t318);
+    let t323 = p.i6yz - p.m6 * p.c6y * p.c6z;
+    let t324 = t320 - t321;
+    let t325 = t7 * t324;
+    let t326 = p.i6xx * t6;
+    let t327 = t9 * t322 + 2.0 * t8 * t323;
+    let t328 = p.m2 * t133 * (p.c2z * t0 - p.c2x * t1);
+    let t329 = t0 * t135;
+    let t330 = t1 * (-t136 - p.i2xx * t0);
+    let t331 = t1 * t137;
+    let t332 = t0 * (-t134 - p.i2zz * t1);
+    let t333 = t140 + t141;
+    let t334 = t138 * t333;
+    let t335 = p.c3x * t1 * t2;
+    let t336 = p.c3x * t0 * t3;
+    let t337 = p.c3z * t1 * t3;
+    let t338 = p.c3z * t0 * t2;
+    let t339 = t138 * t142;
+    let t340 = p.m3
+        * (2.0 * t334 + 2.0 * t139 * (t338 - t15 - t335 - t336 - t337) + 2.0 * t339);
+    let t341 = t11 - t10;
+    let t342 = t145 * t341;
+    let t343 = t14 * (t148 + p.i3xx * t341);
+    let t344 = t14 * t149;
+    let t345 = t12 * (p.i3xz * t341 + p.i3zz * t14);
+    let t346 = t156 + t157 + t158 - t159;
+    let t347 = t154 * t346;
+    let t348 = t33 * t152;
+    let t349 = t32 * t33;
+    let t350 = t36 - t15 - t34 - t35 - t37;
+    let t351 = t19 - t18 + t20 + t21;
+    let t352 = t38 * t351;
+    let t353 = t29 - t13 - t28 - t30 - t31;
+    let t354 = t153 * t351;
+    let t355 = t154 * t160;
+    let t356 = p.m4
+        * (2.0 * t347
             + 2.0 * t155
-                * (t343 + t22 * (t344 + t22 * t345 + t347 + t33 * t348) - t349
-                    - t33 * (t150 + t151 + t27 * t345 + t22 * t348)) + 2.0 * t350);
-    let t352 = t177 * t346;
-    let t353 = t33 * (t180 + p.i4xx * t346);
-    let t354 = t33 * t181;
-    let t355 = t22 * (p.i4xz * t346 + p.i4zz * t33);
-    let t356 = t52 - t53 - t54 - t55;
-    let t357 = t184 * t356;
-    let t358 = t22 * t61;
-    let t359 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
-    let t360 = t33 * t72;
-    let t361 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
-    let t362 = t358 + t27 * t359 + t360 + t22 * t361;
-    let t363 = t33 * t182;
-    let t364 = t61 * t67;
-    let t365 = t72 * t356;
-    let t366 = t364 + t56 * t359 + t365 + t67 * t361;
-    let t367 = t357 + t67 * t362 - t363 - t22 * t366;
-    let t368 = t33 * t183;
-    let t369 = t61 * t66;
-    let t370 = t48 - t47 + t49 + t50;
-    let t371 = t72 * t370;
-    let t372 = t369 + t51 * t359 + t371 + t66 * t361;
-    let t373 = t184 * t370;
-    let t374 = t368 + t22 * t372 - t373 - t66 * t362;
-    let t375 = t182 * t370;
-    let t376 = t183 * t356;
-    let t377 = t375 + t66 * t366 - t376 - t67 * t372;
-    let t378 = p.m5 * (2.0 * t187 * t367 + 2.0 * t188 * t374 + 2.0 * t189 * t377);
-    let t379 = t215 * t370;
-    let t380 = t66 * (p.i5xx * t370 + p.i5xy * t356 + p.i5xz * t33);
-    let t381 = t216 * t356;
-    let t382 = t67 * (p.i5xy * t370 + p.i5yy * t356 + p.i5yz * t33);
-    let t383 = t33 * t220;
-    let t384 = p.i5xz * t370;
-    let t385 = p.i5yz * t356;
-    let t386 = p.i5zz * t33;
-    let t387 = t22 * (t384 + t385 + t386);
-    let t388 = t95 - t96 - t97 - t98 - t99 - t100 - t101 + t102;
-    let t389 = t241 * t388;
-    let t390 = t117 * t127;
-    let t391 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130
+                * (t348 + t22 * (t349 + t22 * t350 + t352 + t33 * t353) - t354
+                    - t33 * (t150 + t151 + t27 * t350 + t22 * t353)) + 2.0 * t355);
+    let t357 = t177 * t351;
+    let t358 = t33 * (t180 + p.i4xx * t351);
+    let t359 = t33 * t181;
+    let t360 = t22 * (p.i4xz * t351 + p.i4zz * t33);
+    let t361 = t52 - t53 - t54 - t55;
+    let t362 = t184 * t361;
+    let t363 = t22 * t61;
+    let t364 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
+    let t365 = t33 * t72;
+    let t366 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
+    let t367 = t363 + t27 * t364 + t365 + t22 * t366;
+    let t368 = t33 * t182;
+    let t369 = t61 * t67;
+    let t370 = t72 * t361;
+    let t371 = t369 + t56 * t364 + t370 + t67 * t366;
+    let t372 = t362 + t67 * t367 - t368 - t22 * t371;
+    let t373 = t33 * t183;
+    let t374 = t61 * t66;
+    let t375 = t48 - t47 + t49 + t50;
+    let t376 = t72 * t375;
+    let t377 = t374 + t51 * t364 + t376 + t66 * t366;
+    let t378 = t184 * t375;
+    let t379 = t373 + t22 * t377 - t378 - t66 * t367;
+    let t380 = t182 * t375;
+    let t381 = t183 * t361;
+    let t382 = t380 + t66 * t371 - t381 - t67 * t377;
+    let t383 = p.m5 * (2.0 * t187 * t372 + 2.0 * t188 * t379 + 2.0 * t189 * t382);
+    let t384 = t215 * t375;
+    let t385 = t66 * (p.i5xx * t375 + p.i5xy * t361 + p.i5xz * t33);
+    let t386 = t216 * t361;
+    let t387 = t67 * (p.i5xy * t375 + p.i5yy * t361 + p.i5yz * t33);
+    let t388 = t33 * t220;
+    let t389 = p.i5xz * t375;
+    let t390 = p.i5yz * t361;
+    let t391 = p.i5zz * t33;
+    let t392 = t22 * (t389 + t390 + t391);
+    let t393 = t95 - t96 - t97 - t98 - t99 - t100 - t101 + t102;
+    let t394 = t241 * t393;
+    let t395 = t117 * t127;
+    let t396 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130
         + t131;
-    let t392 = t107 - t104 - t105 - t106 - t108 + t109 + t110 + t111;
-    let t393 = t132 * t392;
-    let t394 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115
+    let t397 = t107 - t104 - t105 - t106 - t108 + t109 + t110 + t111;
+    let t398 = t132 * t397;
+    let t399 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115
         + t116;
-    let t395 = t390 + t112 * t391 + t393 + t127 * t394;
-    let t396 = t240 * t392;
-    let t397 = t117 * t126;
-    let t398 = t132 * t388;
-    let t399 = t397 + t103 * t391 + t398 + t126 * t394;
-    let t400 = t389 + t126 * t395 - t396 - t127 * t399;
-    let t401 = t239 * t392;
-    let t402 = t66 * t117;
-    let t403 = t132 * t370;
-    let t404 = t402 + t51 * t391 + t403 + t66 * t394;
-    let t405 = t241 * t370;
-    let t406 = t401 + t127 * t404 - t405 - t66 * t395;
-    let t407 = t240 * t370;
-    let t408 = t239 * t388;
-    let t409 = t407 + t66 * t399 - t408 - t126 * t404;
-    let t410 = p.m6 * (2.0 * t242 * t400 + 2.0 * t244 * t406 + 2.0 * t245 * t409);
-    let t411 = t289 * t370;
-    let t412 = p.i6xx * t370;
-    let t413 = p.i6xy * t388;
-    let t414 = p.i6xz * t392;
-    let t415 = t66 * (t412 + t413 + t414);
-    let t416 = t291 * t388;
-    let t417 = t126 * (p.i6xy * t370 + p.i6yy * t388 + p.i6yz * t392);
-    let t418 = t292 * t392;
-    let t419 = t127 * (p.i6xz * t370 + p.i6yz * t388 + p.i6zz * t392);
-    let t420 = p.m3
-        * (2.0 * t329 + 2.0 * t334 + 2.0 * t139 * (t333 - t330 - t331 - t332));
-    let t421 = t36 - t34 - t35 - t37;
-    let t422 = t29 - t28 - t30 - t31;
-    let t423 = p.m4
-        * (2.0 * t342 + 2.0 * t350
+    let t400 = t395 + t112 * t396 + t398 + t127 * t399;
+    let t401 = t240 * t397;
+    let t402 = t117 * t126;
+    let t403 = t132 * t393;
+    let t404 = t402 + t103 * t396 + t403 + t126 * t399;
+    let t405 = t394 + t126 * t400 - t401 - t127 * t404;
+    let t406 = t239 * t397;
+    let t407 = t66 * t117;
+    let t408 = t132 * t375;
+    let t409 = t407 + t51 * t396 + t408 + t66 * t399;
+    let t410 = t241 * t375;
+    let t411 = t406 + t127 * t409 - t410 - t66 * t400;
+    let t412 = t240 * t375;
+    let t413 = t239 * t393;
+    let t414 = t412 + t66 * t404 - t413 - t126 * t409;
+    let t415 = p.m6 * (2.0 * t242 * t405 + 2.0 * t244 * t411 + 2.0 * t245 * t414);
+    let t416 = t289 * t375;
+    let t417 = p.i6xx * t375;
+    let t418 = p.i6xy * t393;
+    let t419 = p.i6xz * t397;
+    let t420 = t66 * (t417 + t418 + t419);
+    let t421 = t291 * t393;
+    let t422 = t126 * (p.i6xy * t375 + p.i6yy * t393 + p.i6yz * t397);
+    let t423 = t292 * t397;
+    let t424 = t127 * (p.i6xz * t375 + p.i6yz * t393 + p.i6zz * t397);
+    let t425 = p.m3
+        * (2.0 * t334 + 2.0 * t339 + 2.0 * t139 * (t338 - t335 - t336 - t337));
+    let t426 = t36 - t34 - t35 - t37;
+    let t427 = t29 - t28 - t30 - t31;
+    let t428 = p.m4
+        * (2.0 * t347 + 2.0 * t355
             + 2.0 * t155
-                * (t343 - t349 + t22 * (t344 + t347 + t22 * t421 + t33 * t422)
-                    - t33 * (t150 + t151 + t27 * t421 + t22 * t422)));
-    let t424 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
-    let t425 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
-    let t426 = t358 + t360 + t27 * t424 + t22 * t425;
-    let t427 = t364 + t365 + t56 * t424 + t67 * t425;
-    let t428 = t357 - t363 + t67 * t426 - t22 * t427;
-    let t429 = t369 + t371 + t51 * t424 + t66 * t425;
-    let t430 = t368 - t373 + t22 * t429 - t66 * t426;
-    let t431 = t375 - t376 + t66 * t427 - t67 * t429;
-    let t432 = p.m5 * (2.0 * t187 * t428 + 2.0 * t188 * t430 + 2.0 * t189 * t431);
-    let t433 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130 + t131;
-    let t434 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115 + t116;
-    let t435 = t390 + t393 + t112 * t433 + t127 * t434;
-    let t436 = t397 + t398 + t103 * t433 + t126 * t434;
-    let t437 = t389 - t396 + t126 * t435 - t127 * t436;
-    let t438 = t402 + t403 + t51 * t433 + t66 * t434;
-    let t439 = t401 - t405 + t127 * t438 - t66 * t435;
-    let t440 = t407 - t408 + t66 * t436 - t126 * t438;
-    let t441 = p.m6 * (2.0 * t242 * t437 + 2.0 * t244 * t439 + 2.0 * t245 * t440);
-    let t442 = p.m4
-        * (2.0 * t342 + 2.0 * t350
-            + 2.0 * t155 * (t343 - t349 + t22 * (t344 + t347) - t33 * (t150 + t151)));
-    let t443 = t71 - t68 - t69 - t70;
-    let t444 = t58 - t57 + t59 + t60;
-    let t445 = t358 + t360 + t27 * t443 + t22 * t444;
-    let t446 = t364 + t365 + t56 * t443 + t67 * t444;
-    let t447 = t357 - t363 + t67 * t445 - t22 * t446;
-    let t448 = t369 + t371 + t51 * t443 + t66 * t444;
-    let t449 = t368 - t373 + t22 * t448 - t66 * t445;
-    let t450 = t375 - t376 + t66 * t446 - t67 * t448;
-    let t451 = p.m5 * (2.0 * t187 * t447 + 2.0 * t188 * t449 + 2.0 * t189 * t450);
-    let t452 = t71 - t68 - t69 - t70 - t128 - t129 - t130 + t131;
-    let t453 = t58 - t57 + t59 + t60 - t113 + t114 + t115 + t116;
-    let t454 = t390 + t393 + t112 * t452 + t127 * t453;
-    let t455 = t397 + t398 + t103 * t452 + t126 * t453;
-    let t456 = t389 - t396 + t126 * t454 - t127 * t455;
-    let t457 = t402 + t403 + t51 * t452 + t66 * t453;
-    let t458 = t401 - t405 + t127 * t457 - t66 * t454;
-    let t459 = t407 - t408 + t66 * t455 - t126 * t457;
-    let t460 = p.m6 * (2.0 * t242 * t456 + 2.0 * t244 * t458 + 2.0 * t245 * t459);
-    let t461 = t62 + t63 + t64 - t65;
-    let t462 = t61 * t370 + t72 * t461;
-    let t463 = t184 * t461 - t22 * t462;
-    let t464 = t186 - t185;
-    let t465 = t66 * t462 - t183 * t461;
-    let t466 = p.m5 * (2.0 * t187 * t463 + 2.0 * t188 * t464 + 2.0 * t189 * t465);
-    let t467 = t67 * t215;
-    let t468 = t66 * (p.i5xx * t67 + p.i5xy * t461);
-    let t469 = t216 * t461;
-    let t470 = t67 * (t214 + p.i5yy * t461);
-    let t471 = p.i5xz * t67;
-    let t472 = p.i5yz * t461;
-    let t473 = t22 * (t471 + t472);
-    let t474 = t0 * t2 * t5 * t6 * t8 + t0 * t3 * t4 * t6 * t8 + t1 * t2 * t4 * t6 * t8
+                * (t348 - t354 + t22 * (t349 + t352 + t22 * t426 + t33 * t427)
+                    - t33 * (t150 + t151 + t27 * t426 + t22 * t427)));
+    let t429 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
+    let t430 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
+    let t431 = t363 + t365 + t27 * t429 + t22 * t430;
+    let t432 = t369 + t370 + t56 * t429 + t67 * t430;
+    let t433 = t362 - t368 + t67 * t431 - t22 * t432;
+    let t434 = t374 + t376 + t51 * t429 + t66 * t430;
+    let t435 = t373 - t378 + t22 * t434 - t66 * t431;
+    let t436 = t380 - t381 + t66 * t432 - t67 * t434;
+    let t437 = p.m5 * (2.0 * t187 * t433 + 2.0 * t188 * t435 + 2.0 * t189 * t436);
+    let t438 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130 + t131;
+    let t439 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115 + t116;
+    let t440 = t395 + t398 + t112 * t438 + t127 * t439;
+    let t441 = t402 + t403 + t103 * t438 + t126 * t439;
+    let t442 = t394 - t401 + t126 * t440 - t127 * t441;
+    let t443 = t407 + t408 + t51 * t438 + t66 * t439;
+    let t444 = t406 - t410 + t127 * t443 - t66 * t440;
+    let t445 = t412 - t413 + t66 * t441 - t126 * t443;
+    let t446 = p.m6 * (2.0 * t242 * t442 + 2.0 * t244 * t444 + 2.0 * t245 * t445);
+    let t447 = p.m4
+        * (2.0 * t347 + 2.0 * t355
+            + 2.0 * t155 * (t348 - t354 + t22 * (t349 + t352) - t33 * (t150 + t151)));
+    let t448 = t71 - t68 - t69 - t70;
+    let t449 = t58 - t57 + t59 + t60;
+    let t450 = t363 + t365 + t27 * t448 + t22 * t449;
+    let t451 = t369 + t370 + t56 * t448 + t67 * t449;
+    let t452 = t362 - t368 + t67 * t450 - t22 * t451;
+    let t453 = t374 + t376 + t51 * t448 + t66 * t449;
+    let t454 = t373 - t378 + t22 * t453 - t66 * t450;
+    let t455 = t380 - t381 + t66 * t451 - t67 * t453;
+    let t456 = p.m5 * (2.0 * t187 * t452 + 2.0 * t188 * t454 + 2.0 * t189 * t455);
+    let t457 = t71 - t68 - t69 - t70 - t128 - t129 - t130 + t131;
+    let t458 = t58 - t57 + t59 + t60 - t113 + t114 + t115 + t116;
+    let t459 = t395 + t398 + t112 * t457 + t127 * t458;
+    let t460 = t402 + t403 + t103 * t457 + t126 * t458;
+    let t461 = t394 - t401 + t126 * t459 - t127 * t460;
+    let t462 = t407 + t408 + t51 * t457 + t66 * t458;
+    let t463 = t406 - t410 + t127 * t462 - t66 * t459;
+    let t464 = t412 - t413 + t66 * t460 - t126 * t462;
+    let t465 = p.m6 * (2.0 * t242 * t461 + 2.0 * t244 * t463 + 2.0 * t245 * t464);
+    let t466 = t62 + t63 + t64 - t65;
+    let t467 = t61 * t375 + t72 * t466;
+    let t468 = t184 * t466 - t22 * t467;
+    let t469 = t186 - t185;
+    let t470 = t66 * t467 - t183 * t466;
+    let t471 = p.m5 * (2.0 * t187 * t468 + 2.0 * t188 * t469 + 2.0 * t189 * t470);
+    let t472 = t67 * t215;
+    let t473 = t66 * (p.i5xx * t67 + p.i5xy * t466);
+    let t474 = t216 * t466;
+    let t475 = t67 * (t214 + p.i5yy * t466);
+    let t476 = p.i5xz * t67;
+    let t477 = p.i5yz * t466;
+    let t478 = t22 * (t476 + t477);
+    let t479 = t0 * t2 * t5 * t6 * t8 + t0 * t3 * t4 * t6 * t8 + t1 * t2 * t4 * t6 * t8
         - t1 * t3 * t5 * t6 * t8;
-    let t475 = p.o6x * t0 * t3 * t5 * t7 - p.o6x * t0 * t2 * t4 * t7
+    let t480 = p.o6x * t0 * t3 * t5 * t7 - p.o6x * t0 * t2 * t4 * t7
         + p.o6x * t1 * t2 * t5 * t7 + p.o6x * t1 * t3 * t4 * t7;
-    let t476 = p.o6x * t7 * t7 * t9;
-    let t477 = p.o6x * t6 * t6 * t9;
-    let t478 = t1 * t3 * t5 * t6 * t9 - t0 * t2 * t5 * t6 * t9 - t0 * t3 * t4 * t6 * t9
+    let t481 = p.o6x * t7 * t7 * t9;
+    let t482 = p.o6x * t6 * t6 * t9;
+    let t483 = t1 * t3 * t5 * t6 * t9 - t0 * t2 * t5 * t6 * t9 - t0 * t3 * t4 * t6 * t9
         - t1 * t2 * t4 * t6 * t9;
-    let t479 = p.o6x * t0 * t2 * t5 * t7 + p.o6x * t0 * t3 * t4 * t7
+    let t484 = p.o6x * t0 * t2 * t5 * t7 + p.o6x * t0 * t3 * t4 * t7
         + p.o6x * t1 * t2 * t4 * t7 - p.o6x * t1 * t3 * t5 * t7;
-    let t480 = t117
+    let t485 = t117
         * (t0 * t2 * t4 * t6 * t9 - t0 * t3 * t5 * t6 * t9 - t1 * t2 * t5 * t6 * t9
-            - t1 * t3 * t4 * t6 * t9) + t112 * t475 + t476 - t477 + t132 * t478
-        + t127 * t479;
-    let t481 = p.o6x * t7 * t7 * t8;
-    let t482 = p.o6x * t6 * t6 * t8;
-    let t483 = t117
+            - t1 * t3 * t4 * t6 * t9) + t112 * t480 + t481 - t482 + t132 * t483
+        + t127 * t484;
+    let t486 = p.o6x * t7 * t7 * t8;
+    let t487 = p.o6x * t6 * t6 * t8;
+    let t488 = t117
         * (t0 * t3 * t5 * t6 * t8 - t0 * t2 * t4 * t6 * t8 + t1 * t2 * t5 * t6 * t8
-            + t1 * t3 * t4 * t6 * t8) + t103 * t475 - t481 + t482 + t132 * t474
-        + t126 * t479;
-    let t484 = t241 * t474 + t126 * t480 - t240 * t478 - t127 * t483;
-    let t485 = p.o6x * t6 * t7;
-    let t486 = t56 * t117 + t51 * t475 + 2.0 * t485 + t67 * t132 + t66 * t479;
-    let t487 = t239 * t478 + t127 * t486 - t67 * t241 - t66 * t480;
-    let t488 = t67 * t240 + t66 * t483 - t239 * t474 - t126 * t486;
-    let t489 = p.m6 * (2.0 * t242 * t484 + 2.0 * t244 * t487 + 2.0 * t245 * t488);
-    let t490 = t67 * t289;
-    let t491 = p.i6xx * t67;
-    let t492 = p.i6xy * t474;
-    let t493 = p.i6xz * t478;
-    let t494 = t66 * (t491 + t492 + t493);
-    let t495 = t291 * t474;
-    let t496 = t126 * (p.i6xy * t67 + p.i6yy * t474 + p.i6yz * t478);
-    let t497 = t292 * t478;
-    let t498 = t127 * (p.i6xz * t67 + p.i6yz * t474 + p.i6zz * t478);
-    let t499 = t121 - t118 - t119 - t120 - t122 + t123 + t124 + t125;
-    let t500 = t117 * t388 - t234 + t132 * t499;
-    let t501 = t127 * t241 + t126 * t500 - t240 * t499 - t127 * t238;
-    let t502 = t239 * t499 - t66 * t500;
-    let t503 = t66 * t238 - t243;
-    let t504 = p.m6 * (2.0 * t242 * t501 + 2.0 * t244 * t502 + 2.0 * t245 * t503);
-    let t505 = p.i6xy * t127;
-    let t506 = p.i6xz * t499;
-    let t507 = t66 * (t505 + t506);
-    let t508 = t127 * t291;
-    let t509 = t126 * (p.i6yy * t127 + p.i6yz * t499);
-    let t510 = t292 * t499;
-    let t511 = t127 * (t290 + p.i6zz * t499);
-    let t512 = p.i3xy * t336;
-    let t513 = p.i3yz * t14;
-    let t514 = t143 * t328;
-    let t515 = t138 * t144;
-    let t516 = p.i4xy * t346;
-    let t517 = p.i4yz * t33;
-    let t518 = t171 * t341;
-    let t519 = t154 * t172;
-    let t520 = t222 * t370;
-    let t521 = t224 * t356;
-    let t522 = t33 * t227;
-    let t523 = t296 * t370;
-    let t524 = t298 * t388;
-    let t525 = t300 * t392;
-    let t526 = p.m3 * (t514 + t515 + p.o3x * t2 * t138 + p.o3x * t3 * t142);
-    let t527 = t161 - t162;
-    let t528 = t166 + t167;
-    let t529 = p.m4 * (t518 + t519 + t154 * t527 + t160 * t528);
-    let t530 = t190 - t191;
-    let t531 = t195 - t194;
-    let t532 = p.m5
-        * (t203 * t428 + t187 * t530 + t207 * t430 + t188 * t531 + t209 * t431
-            + t189 * t528);
-    let t533 = t85 * t91;
-    let t534 = t94 * (t81 - t78 - t79 - t80);
-    let t535 = t43 - t16 - t17 - t42 - t83 + t84;
-    let t536 = t533 + t82 * t94 + t534 + t91 * t535;
-    let t537 = t85 * t90;
-    let t538 = t73 - t74 - t75 - t76;
-    let t539 = t94 * t538;
-    let t540 = t537 + t77 * t94 + t539 + t90 * t535;
-    let t541 = t6 * t8 * t536 + t6 * t9 * t540;
-    let t542 = t44 * t85;
-    let t543 = t94 * (t40 - t39);
-    let t544 = t542 + t41 * t94 + t543 + t44 * t535;
-    let t545 = -t6 * t9 * t544 - t7 * t536;
-    let t546 = t7 * t540 - t6 * t8 * t544;
-    let t547 = p.m6
-        * (t252 * t437 + t242 * t541 + t254 * t439 + t244 * t545 + t256 * t440
-            + t245 * t546);
-    let t548 = p.m4 * (t518 + t519 + t154 * t165 + t160 * t170);
-    let t549 = t190 - t191 + t192 - t193;
-    let t550 = t195 - t194 - t196 + t197;
-    let t551 = p.m5
-        * (t203 * t447 + t187 * t549 + t207 * t449 + t188 * t550 + t209 * t450
+            + t1 * t3 * t4 * t6 * t8) + t103 * t480 - t486 + t487 + t132 * t479
+        + t126 * t484;
+    let t489 = t241 * t479 + t126 * t485 - t240 * t483 - t127 * t488;
+    let t490 = p.o6x * t6 * t7;
+    let t491 = t56 * t117 + t51 * t480 + 2.0 * t490 + t67 * t132 + t66 * t484;
+    let t492 = t239 * t483 + t127 * t491 - t67 * t241 - t66 * t485;
+    let t493 = t67 * t240 + t66 * t488 - t239 * t479 - t126 * t491;
+    let t494 = p.m6 * (2.0 * t242 * t489 + 2.0 * t244 * t492 + 2.0 * t245 * t493);
+    let t495 = t67 * t289;
+    let t496 = p.i6xx * t67;
+    let t497 = p.i6xy * t479;
+    let t498 = p.i6xz * t483;
+    let t499 = t66 * (t496 + t497 + t498);
+    let t500 = t291 * t479;
+    let t501 = t126 * (p.i6xy * t67 + p.i6yy * t479 + p.i6yz * t483);
+    let t502 = t292 * t483;
+    let t503 = t127 * (p.i6xz * t67 + p.i6yz * t479 + p.i6zz * t483);
+    let t504 = t121 - t118 - t119 - t120 - t122 + t123 + t124 + t125;
+    let t505 = t117 * t393 - t234 + t132 * t504;
+    let t506 = t127 * t241 + t126 * t505 - t240 * t504 - t127 * t238;
+    let t507 = t239 * t504 - t66 * t505;
+    let t508 = t66 * t238 - t243;
+    let t509 = p.m6 * (2.0 * t242 * t506 + 2.0 * t244 * t507 + 2.0 * t245 * t508);
+    let t510 = p.i6xy * t127;
+    let t511 = p.i6xz * t504;
+    let t512 = t66 * (t510 + t511);
+    let t513 = t127 * t291;
+    let t514 = t126 * (p.i6yy * t127 + p.i6yz * t504);
+    let t515 = t292 * t504;
+    let t516 = t127 * (t290 + p.i6zz * t504);
+    let t517 = p.i3xy * t341;
+    let t518 = p.i3yz * t14;
+    let t519 = t143 * t333;
+    let t520 = t138 * t144;
+    let t521 = p.i4xy * t351;
+    let t522 = p.i4yz * t33;
+    let t523 = t171 * t346;
+    let t524 = t154 * t172;
+    let t525 = t222 * t375;
+    let t526 = t224 * t361;
+    let t527 = t33 * t227;
+    let t528 = t296 * t375;
+    let t529 = t298 * t393;
+    let t530 = t300 * t397;
+    let t531 = p.m3 * (t519 + t520 + p.o3x * t2 * t138 + p.o3x * t3 * t142);
+    let t532 = t161 - t162;
+    let t533 = t166 + t167;
+    let t534 = p.m4 * (t523 + t524 + t154 * t532 + t160 * t533);
+    let t535 = t190 - t191;
+    let t536 = t195 - t194;
+    let t537 = p.m5
+        * (t203 * t433 + t187 * t535 + t207 * t435 + t188 * t536 + t209 * t436
+            + t189 * t533);
+    let t538 = t85 * t91;
+    let t539 = t94 * (t81 - t78 - t79 - t80);
+    let t540 = t43 - t16 - t17 - t42 - t83 + t84;
+    let t541 = t538 + t82 * t94 + t539 + t91 * t540;
+    let t542 = t85 * t90;
+    let t543 = t73 - t74 - t75 - t76;
+    let t544 = t94 * t543;
+    let t545 = t542 + t77 * t94 + t544 + t90 * t540;
+    let t546 = t6 * t8 * t541 + t6 * t9 * t545;
+    let t547 = t44 * t85;
+    let t548 = t94 * (t40 - t39);
+    let t549 = t547 + t41 * t94 + t548 + t44 * t540;
+    let t550 = -t6 * t9 * t549 - t7 * t541;
+    let t551 = t7 * t545 - t6 * t8 * t549;
+    let t552 = p.m6
+        * (t252 * t442 + t242 * t546 + t254 * t444 + t244 * t550 + t256 * t445
+            + t245 * t551);
+    let t553 = p.m4 * (t523 + t524 + t154 * t165 + t160 * t170);
+    let t554 = t190 - t191 + t192 - t193;
+    let t555 = t195 - t194 - t196 + t197;
+    let t556 = p.m5
+        * (t203 * t452 + t187 * t554 + t207 * t454 + t188 * t555 + t209 * t455
             + t170 * t189);
-    let t552 = -t45 - t46 - t92 - t93;
-    let t553 = t43 - t42 - t83 + t84;
-    let t554 = t533 + t534 + t82 * t552 + t91 * t553;
-    let t555 = t537 + t539 + t77 * t552 + t90 * t553;
-    let t556 = t6 * t8 * t554 + t6 * t9 * t555;
-    let t557 = t542 + t543 + t41 * t552 + t44 * t553;
-    let t558 = -t6 * t9 * t557 - t7 * t554;
-    let t559 = t7 * t555 - t6 * t8 * t557;
-    let t560 = p.m6
-        * (t252 * t456 + t242 * t556 + t254 * t458 + t244 * t558 + t256 * t459
-            + t245 * t559);
-    let t561 = -t198 - t199 - t200 - t201 - t202;
-    let t562 = p.c5x * t7 * t189;
-    let t563 = p.m5
-        * (t203 * t463 + t187 * t207 + t207 * t464 + t188 * t561 + t209 * t465 + t562);
-    let t564 = t67 * t222;
-    let t565 = p.i5xx * t6 - t223;
-    let t566 = t66 * t565;
-    let t567 = t224 * t461;
-    let t568 = t221 - p.i5yy * t7;
-    let t569 = t67 * t568;
-    let t570 = p.i5xz * t6;
-    let t571 = p.i5yz * t7;
-    let t572 = t22 * (t570 - t571);
-    let t573 = p.o6x * t3 * t5 * t7 - p.o6x * t2 * t4 * t7;
-    let t574 = p.o6x * t2 * t5 * t7 + p.o6x * t3 * t4 * t7;
-    let t575 = t476 - t477 + t85 * (t2 * t4 * t6 * t9 - t3 * t5 * t6 * t9) + t82 * t573
-        + t94 * (-t2 * t5 * t6 * t9 - t3 * t4 * t6 * t9) + t91 * t574;
-    let t576 = t482 - t481 + t85 * (t3 * t5 * t6 * t8 - t2 * t4 * t6 * t8) + t77 * t573
-        + t94 * (t2 * t5 * t6 * t8 + t3 * t4 * t6 * t8) + t90 * t574;
-    let t577 = t6 * t8 * t575 - t7 * t8 * t251 - t7 * t9 * t250 + t6 * t9 * t576;
-    let t578 = 2.0 * t485 + (t3 * t5 * t7 - t2 * t4 * t7) * t85 + t41 * t573
-        + (t3 * t4 * t7 + t2 * t5 * t7) * t94 + t44 * t574;
-    let t579 = t7 * t9 * t249 - t6 * t9 * t578 - t6 * t251 - t7 * t575;
-    let t580 = t6 * t250 + t7 * t576 + t7 * t8 * t249 - t6 * t8 * t578;
-    let t581 = p.m6
-        * (t252 * t484 + t242 * t577 + t254 * t487 + t244 * t579 + t256 * t488
-            + t245 * t580);
-    let t582 = t67 * t296;
-    let t583 = p.i6xx * t6;
-    let t584 = p.i6xy * t7 * t8;
-    let t585 = p.i6xz * t7 * t9;
-    let t586 = t583 - t584 + t585;
-    let t587 = t66 * t586;
-    let t588 = t298 * t474;
-    let t589 = p.i6xy * t6 - p.i6yy * t7 * t8 + p.i6yz * t7 * t9;
-    let t590 = t126 * t589;
-    let t591 = t300 * t478;
-    let t592 = p.i6xz * t6 - p.i6yz * t7 * t8 + p.i6zz * t7 * t9;
-    let t593 = t127 * t592;
-    let t594 = t85 * t538 - t234 + t94 * (t89 - t86 - t87 - t88);
-    let t595 = t6 * t8 * t594 - t6 * t9 * t251 + t6 * t8 * t250 + t6 * t9 * t248;
-    let t596 = -t255 - t7 * t594;
-    let t597 = t253 + t7 * t248;
-    let t598 = p.m6
-        * (t252 * t501 + t242 * t595 + t254 * t502 + t244 * t596 + t256 * t503
-            + t245 * t597);
-    let t599 = p.i6xy * t6 * t9;
-    let t600 = p.i6xz * t6 * t8;
-    let t601 = -t599 - t600;
-    let t602 = t66 * t601;
-    let t603 = t127 * t298;
-    let t604 = -t299 - p.i6yy * t6 * t9;
-    let t605 = t126 * t604;
-    let t606 = t300 * t499;
-    let t607 = -t297 - p.i6zz * t6 * t8;
-    let t608 = t127 * t607;
-    let t609 = p.m3 * (p.c3z * t328 - p.c3x * t138);
-    let t610 = t175 * t341;
-    let t611 = t154 * t176;
-    let t612 = p.m4 * (t610 + t611);
-    let t613 = p.m5 * (t210 * t367 + t211 * t374 + t212 * t377);
-    let t614 = p.m6 * (t259 * t400 + t268 * t406 + t277 * t409);
-    let t615 = p.m4 * (t610 + t611 + t154 * t173 + t160 * t174);
-    let t616 = t192 - t193;
-    let t617 = t197 - t196;
-    let t618 = p.m5
-        * (t210 * t447 + t187 * t616 + t211 * t449 + t188 * t617 + t212 * t450
+    let t557 = -t45 - t46 - t92 - t93;
+    let t558 = t43 - t42 - t83 + t84;
+    let t559 = t538 + t539 + t82 * t557 + t91 * t558;
+    let t560 = t542 + t544 + t77 * t557 + t90 * t558;
+    let t561 = t6 * t8 * t559 + t6 * t9 * t560;
+    let t562 = t547 + t548 + t41 * t557 + t44 * t558;
+    let t563 = -t6 * t9 * t562 - t7 * t559;
+    let t564 = t7 * t560 - t6 * t8 * t562;
+    let t565 = p.m6
+        * (t252 * t461 + t242 * t561 + t254 * t463 + t244 * t563 + t256 * t464
+            + t245 * t564);
+    let t566 = -t198 - t199 - t200 - t201 - t202;
+    let t567 = p.c5x * t7 * t189;
+    let t568 = p.m5
+        * (t203 * t468 + t187 * t207 + t207 * t469 + t188 * t566 + t209 * t470 + t567);
+    let t569 = t67 * t222;
+    let t570 = p.i5xx * t6 - t223;
+    let t571 = t66 * t570;
+    let t572 = t224 * t466;
+    let t573 = t221 - p.i5yy * t7;
+    let t574 = t67 * t573;
+    let t575 = p.i5xz * t6;
+    let t576 = p.i5yz * t7;
+    let t577 = t22 * (t575 - t576);
+    let t578 = p.o6x * t3 * t5 * t7 - p.o6x * t2 * t4 * t7;
+    let t579 = p.o6x * t2 * t5 * t7 + p.o6x * t3 * t4 * t7;
+    let t580 = t481 - t482 + t85 * (t2 * t4 * t6 * t9 - t3 * t5 * t6 * t9) + t82 * t578
+        + t94 * (-t2 * t5 * t6 * t9 - t3 * t4 * t6 * t9) + t91 * t579;
+    let t581 = t487 - t486 + t85 * (t3 * t5 * t6 * t8 - t2 * t4 * t6 * t8) + t77 * t578
+        + t94 * (t2 * t5 * t6 * t8 + t3 * t4 * t6 * t8) + t90 * t579;
+    let t582 = t6 * t8 * t580 - t7 * t8 * t251 - t7 * t9 * t250 + t6 * t9 * t581;
+    let t583 = 2.0 * t490 + (t3 * t5 * t7 - t2 * t4 * t7) * t85 + t41 * t578
+        + (t3 * t4 * t7 + t2 * t5 * t7) * t94 + t44 * t579;
+    let t584 = t7 * t9 * t249 - t6 * t9 * t583 - t6 * t251 - t7 * t580;
+    let t585 = t6 * t250 + t7 * t581 + t7 * t8 * t249 - t6 * t8 * t583;
+    let t586 = p.m6
+        * (t252 * t489 + t242 * t582 + t254 * t492 + t244 * t584 + t256 * t493
+            + t245 * t585);
+    let t587 = t67 * t296;
+    let t588 = p.i6xy * t7 * t8;
+    let t589 = p.i6xz * t7 * t9;
+    let t590 = t326 - t588 + t589;
+    let t591 = t66 * t590;
+    let t592 = t298 * t479;
+    let t593 = p.i6xy * t6 - p.i6yy * t7 * t8 + p.i6yz * t7 * t9;
+    let t594 = t126 * t593;
+    let t595 = t300 * t483;
+    let t596 = p.i6xz * t6 - p.i6yz * t7 * t8 + p.i6zz * t7 * t9;
+    let t597 = t127 * t596;
+    let t598 = t85 * t543 - t234 + t94 * (t89 - t86 - t87 - t88);
+    let t599 = t6 * t8 * t598 - t6 * t9 * t251 + t6 * t8 * t250 + t6 * t9 * t248;
+    let t600 = -t255 - t7 * t598;
+    let t601 = t253 + t7 * t248;
+    let t602 = p.m6
+        * (t252 * t506 + t242 * t599 + t254 * t507 + t244 * t600 + t256 * t508
+            + t245 * t601);
+    let t603 = p.i6xy * t6 * t9;
+    let t604 = p.i6xz * t6 * t8;
+    let t605 = -t603 - t604;
+    let t606 = t66 * t605;
+    let t607 = t127 * t298;
+    let t608 = -t299 - p.i6yy * t6 * t9;
+    let t609 = t126 * t608;
+    let t610 = t300 * t504;
+    let t611 = -t297 - p.i6zz * t6 * t8;
+    let t612 = t127 * t611;
+    let t613 = p.m3 * (p.c3z * t333 - p.c3x * t138);
+    let t614 = t175 * t346;
+    let t615 = t154 * t176;
+    let t616 = p.m4 * (t614 + t615);
+    let t617 = p.m5 * (t210 * t372 + t211 * t379 + t212 * t382);
+    let t618 = p.m6 * (t259 * t405 + t268 * t411 + t277 * t414);
+    let t619 = p.m4 * (t614 + t615 + t154 * t173 + t160 * t174);
+    let t620 = t192 - t193;
+    let t621 = t197 - t196;
+    let t622 = p.m5
+        * (t210 * t452 + t187 * t620 + t211 * t454 + t188 * t621 + t212 * t455
             + t174 * t189);
-    let t619 = p.o4x * t5 * t9 - p.o4x * t4 * t7 * t8 + p.o4z * t4 * t9
+    let t623 = p.o4x * t5 * t9 - p.o4x * t4 * t7 * t8 + p.o4z * t4 * t9
         + p.o4z * t5 * t7 * t8;
-    let t620 = p.o4x * t4 * t7 * t9 + p.o4x * t5 * t8 + p.o4z * t4 * t8
+    let t624 = p.o4x * t4 * t7 * t9 + p.o4x * t5 * t8 + p.o4z * t4 * t8
         - p.o4z * t5 * t7 * t9;
-    let t621 = p.m6
-        * (t259 * t456 + t242 * t616 + t268 * t458 + t244 * t619 + t277 * t459
-            + t245 * t620);
-    let t622 = -t200 - t201 - t202;
-    let t623 = p.m5
-        * (t562 + t210 * t463 + t187 * t211 + t211 * t464 + t188 * t622 + t212 * t465);
-    let t624 = p.c6y * t7 * t9;
-    let t625 = p.c6z * t7 * t8;
-    let t626 = -t204 - t205 - t624 - t625;
-    let t627 = p.o6x * t7 * t9;
-    let t628 = p.c6x * t7 * t9;
-    let t629 = p.c6z * t6;
-    let t630 = t627 - p.o4x * t5 * t6 * t8 - p.o4z * t4 * t6 * t8 + t628 - t629;
-    let t631 = p.o6x * t7 * t8;
-    let t632 = p.c6x * t7 * t8;
-    let t633 = p.c6y * t6;
-    let t634 = p.o4x * t5 * t6 * t9 + p.o4z * t4 * t6 * t9 + t631 + t632 + t633;
-    let t635 = p.m6
-        * (t259 * t484 + t242 * t626 + t268 * t487 + t244 * t630 + t277 * t488
-            + t245 * t634);
-    let t636 = p.c6y * t6 * t8 - p.c6z * t6 * t9;
-    let t637 = t242 * t636;
-    let t638 = t270 - t269 + t271 + t272 - t273 - t274 - t275;
-    let t639 = t260 + t261 + t262 - t263 + t264 + t265 + t266;
-    let t640 = p.m6
-        * (t259 * t501 + t637 + t268 * t502 + t244 * t638 + t277 * t503 + t245 * t639);
-    let t641 = p.m4 * (p.c4z * t341 - p.c4x * t154);
-    let t642 = p.m5 * (p.c5z * t6 * t367 - p.c5z * t7 * t374 + t213 * t377);
-    let t643 = p.m6 * (t278 * t400 + t279 * t406 + t280 * t409);
-    let t644 = p.m5 * (p.c5z * t6 * t428 - p.c5z * t7 * t430 + t213 * t431);
-    let t645 = p.m6 * (t278 * t437 + t279 * t439 + t280 * t440);
-    let t646 = p.m5
-        * (t562 - p.c5z * t7 * t187 + p.c5z * t6 * t463 - p.c5z * t6 * t188
-            - p.c5z * t7 * t464 + t213 * t465);
-    let t647 = -t624 - t625;
-    let t648 = t627 + t628 - t629;
-    let t649 = t631 + t632 + t633;
-    let t650 = p.m6
-        * (t278 * t484 + t242 * t647 + t279 * t487 + t244 * t648 + t280 * t488
-            + t245 * t649);
-    let t651 = -t273 - t274 - t275;
-    let t652 = t264 + t265 + t266;
-    let t653 = p.m6
-        * (t637 + t278 * t501 + t279 * t502 + t244 * t651 + t280 * t503 + t245 * t652);
-    let t654 = p.m5 * p.c5x * t374;
-    let t655 = p.m6 * (t281 * t400 + t284 * t406 + t285 * t409);
-    let t656 = t303 * t370;
-    let t657 = t305 * t388;
-    let t658 = t307 * t392;
-    let t659 = p.m5 * p.c5x * t430;
-    let t660 = p.m6 * (t281 * t437 + t284 * t439 + t285 * t440);
-    let t661 = p.m5 * p.c5x * t449;
-    let t662 = p.m6 * (t281 * t456 + t284 * t458 + t285 * t459);
-    let t663 = p.c6z * t8 + p.c6y * t9;
-    let t664 = -t282 - t283;
-    let t665 = p.m6
-        * (t281 * t501 + t242 * t663 + t284 * t502 + t244 * t285 + t285 * t503
-            + t245 * t664);
-    let t666 = p.i6xy * t8;
-    let t667 = p.i6xz * t9;
-    let t668 = t666 - t667;
-    let t669 = t66 * t668;
+    let t625 = p.m6
+        * (t259 * t461 + t242 * t620 + t268 * t463 + t244 * t623 + t277 * t464
+            + t245 * t624);
+    let t626 = -t200 - t201 - t202;
+    let t627 = p.m5
+        * (t567 + t210 * t468 + t187 * t211 + t211 * t469 + t188 * t626 + t212 * t470);
+    let t628 = p.c6y * t7 * t9;
+    let t629 = p.c6z * t7 * t8;
+    let t630 = -t204 - t205 - t628 - t629;
+    let t631 = p.o6x * t7 * t9;
+    let t632 = p.c6x * t7 * t9;
+    let t633 = p.c6z * t6;
+    let t634 = t631 - p.o4x * t5 * t6 * t8 - p.o4z * t4 * t6 * t8 + t632 - t633;
+    let t635 = p.o6x * t7 * t8;
+    let t636 = p.c6x * t7 * t8;
+    let t637 = p.c6y * t6;
+    let t638 = p.o4x * t5 * t6 * t9 + p.o4z * t4 * t6 * t9 + t635 + t636 + t637;
+    let t639 = p.m6
+        * (t259 * t489 + t242 * t630 + t268 * t492 + t244 * t634 + t277 * t493
+            + t245 * t638);
+    let t640 = p.c6y * t6 * t8 - p.c6z * t6 * t9;
+    let t641 = t242 * t640;
+    let t642 = t270 - t269 + t271 + t272 - t273 - t274 - t275;
+    let t643 = t260 + t261 + t262 - t263 + t264 + t265 + t266;
+    let t644 = p.m6
+        * (t259 * t506 + t641 + t268 * t507 + t244 * t642 + t277 * t508 + t245 * t643);
+    let t645 = p.m4 * (p.c4z * t346 - p.c4x * t154);
+    let t646 = p.m5 * (p.c5z * t6 * t372 - p.c5z * t7 * t379 + t213 * t382);
+    let t647 = p.m6 * (t278 * t405 + t279 * t411 + t280 * t414);
+    let t648 = p.m5 * (p.c5z * t6 * t433 - p.c5z * t7 * t435 + t213 * t436);
+    let t649 = p.m6 * (t278 * t442 + t279 * t444 + t280 * t445);
+    let t650 = p.m5
+        * (t567 - p.c5z * t7 * t187 + p.c5z * t6 * t468 - p.c5z * t6 * t188
+            - p.c5z * t7 * t469 + t213 * t470);
+    let t651 = -t628 - t629;
+    let t652 = t631 + t632 - t633;
+    let t653 = t635 + t636 + t637;
+    let t654 = p.m6
+        * (t278 * t489 + t242 * t651 + t279 * t492 + t244 * t652 + t280 * t493
+            + t245 * t653);
+    let t655 = -t273 - t274 - t275;
+    let t656 = t264 + t265 + t266;
+    let t657 = p.m6
+        * (t641 + t278 * t506 + t279 * t507 + t244 * t655 + t280 * t508 + t245 * t656);
+    let t658 = p.m5 * p.c5x * t379;
+    let t659 = p.m6 * (t281 * t405 + t284 * t411 + t285 * t414);
+    let t660 = t303 * t375;
+    let t661 = t305 * t393;
+    let t662 = t307 * t397;
+    let t663 = p.m5 * p.c5x * t435;
+    let t664 = p.m6 * (t281 * t442 + t284 * t444 + t285 * t445);
+    let t665 = p.m5 * p.c5x * t454;
+    let t666 = p.m6 * (t281 * t461 + t284 * t463 + t285 * t464);
+    let t667 = -t282 - t283;
+    let t668 = p.m6
+        * (t281 * t506 + t242 * t319 + t284 * t507 + t244 * t285 + t285 * t508
+            + t245 * t667);
+    let t669 = t66 * t324;
     let t670 = t127 * t305;
     let t671 = p.i6yy * t8 - t306;
     let t672 = t126 * t671;
-    let t673 = t307 * t499;
+    let t673 = t307 * t504;
     let t674 = t304 - p.i6zz * t9;
     let t675 = t127 * t674;
-    let t676 = p.m6 * (p.c6y * t409 - p.c6z * t406);
-    let t677 = p.m6 * (p.c6y * t440 - p.c6z * t439);
-    let t678 = p.m6 * (p.c6y * t459 - p.c6z * t458);
-    let t679 = p.m6 * (p.c6y * t488 - p.c6z * t487);
+    let t676 = p.m6 * (p.c6y * t414 - p.c6z * t411);
+    let t677 = p.m6 * (p.c6y * t445 - p.c6z * t444);
+    let t678 = p.m6 * (p.c6y * t464 - p.c6z * t463);
+    let t679 = p.m6 * (p.c6y * t493 - p.c6z * t492);
     let t680 = p.m3 * (2.0 * p.o3x * t2 * t143 + 2.0 * p.o3x * t3 * t144);
-    let t681 = p.m4 * (2.0 * t171 * t527 + 2.0 * t172 * t528);
-    let t682 = p.m5 * (2.0 * t203 * t530 + 2.0 * t207 * t531 + 2.0 * t209 * t528);
-    let t683 = p.m6 * (2.0 * t252 * t541 + 2.0 * t254 * t545 + 2.0 * t256 * t546);
+    let t681 = p.m4 * (2.0 * t171 * t532 + 2.0 * t172 * t533);
+    let t682 = p.m5 * (2.0 * t203 * t535 + 2.0 * t207 * t536 + 2.0 * t209 * t533);
+    let t683 = p.m6 * (2.0 * t252 * t546 + 2.0 * t254 * t550 + 2.0 * t256 * t551);
     let t684 = p.m4 * (2.0 * t165 * t171 + 2.0 * t170 * t172);
-    let t685 = p.m5 * (2.0 * t203 * t549 + 2.0 * t207 * t550 + 2.0 * t170 * t209);
-    let t686 = p.m6 * (2.0 * t252 * t556 + 2.0 * t254 * t558 + 2.0 * t256 * t559);
+    let t685 = p.m5 * (2.0 * t203 * t554 + 2.0 * t207 * t555 + 2.0 * t170 * t209);
+    let t686 = p.m6 * (2.0 * t252 * t561 + 2.0 * t254 * t563 + 2.0 * t256 * t564);
     let t687 = p.c5x * t7 * t209;
-    let t688 = p.m5 * (2.0 * t203 * t207 + 2.0 * t207 * t561 + 2.0 * t687);
+    let t688 = p.m5 * (2.0 * t203 * t207 + 2.0 * t207 * t566 + 2.0 * t687);
     let t689 = t6 * t222;
-    let t690 = t7 * t565;
+    let t690 = t7 * t570;
     let t691 = t7 * t224;
-    let t692 = t6 * t568;
-    let t693 = p.m6 * (2.0 * t252 * t577 + 2.0 * t254 * t579 + 2.0 * t256 * t580);
+    let t692 = t6 * t573;
+    let t693 = p.m6 * (2.0 * t252 * t582 + 2.0 * t254 * t584 + 2.0 * t256 * t585);
     let t694 = t6 * t296;
-    let t695 = t7 * t586;
+    let t695 = t7 * t590;
     let t696 = t7 * t8 * t298;
-    let t697 = t6 * t8 * t589;
+    let t697 = t6 * t8 * t593;
     let t698 = t7 * t9 * t300;
-    let t699 = t6 * t9 * t592;
-    let t700 = p.m6 * (2.0 * t252 * t595 + 2.0 * t254 * t596 + 2.0 * t256 * t597);
-    let t701 = t7 * t601;
+    let t699 = t6 * t9 * t596;
+    let t700 = p.m6 * (2.0 * t252 * t599 + 2.0 * t254 * t600 + 2.0 * t256 * t601);
+    let t701 = t7 * t605;
     let t702 = t6 * t9 * t298;
-    let t703 = t6 * t8 * t604;
+    let t703 = t6 * t8 * t608;
     let t704 = t6 * t8 * t300;
-    let t705 = t6 * t9 * t607;
+    let t705 = t6 * t9 * t611;
     let t706 = p.m4 * (t165 * t175 + t171 * t173 + t170 * t176 + t172 * t174);
     let t707 = p.m5
-        * (t210 * t549 + t203 * t616 + t211 * t550 + t207 * t617 + t170 * t212
+        * (t210 * t554 + t203 * t620 + t211 * t555 + t207 * t621 + t170 * t212
             + t174 * t209);
     let t708 = p.m6
-        * (t259 * t556 + t252 * t616 + t268 * t558 + t254 * t619 + t277 * t559
-            + t256 * t620);
+        * (t259 * t561 + t252 * t620 + t268 * t563 + t254 * t623 + t277 * t564
+            + t256 * t624);
     let t709 = p.c5x * t7 * t212;
     let t710 = p.m5
-        * (t687 + t207 * t210 + t203 * t211 + t211 * t561 + t207 * t622 + t709);
+        * (t687 + t207 * t210 + t203 * t211 + t211 * t566 + t207 * t626 + t709);
     let t711 = p.m6
-        * (t259 * t577 + t252 * t626 + t268 * t579 + t254 * t630 + t277 * t580
-            + t256 * t634);
-    let t712 = t252 * t636;
+        * (t259 * t582 + t252 * t630 + t268 * t584 + t254 * t634 + t277 * t585
+            + t256 * t638);
+    let t712 = t252 * t640;
     let t713 = p.m6
-        * (t259 * t595 + t712 + t268 * t596 + t254 * t638 + t277 * t597 + t256 * t639);
-    let t714 = p.m4 * (p.c4z * t527 - p.c4x * t528);
-    let t715 = p.m5 * (p.c5z * t6 * t530 - p.c5z * t7 * t531 + t213 * t528);
-    let t716 = p.m6 * (t278 * t541 + t279 * t545 + t280 * t546);
+        * (t259 * t599 + t712 + t268 * t600 + t254 * t642 + t277 * t601 + t256 * t643);
+    let t714 = p.m4 * (p.c4z * t532 - p.c4x * t533);
+    let t715 = p.m5 * (p.c5z * t6 * t535 - p.c5z * t7 * t536 + t213 * t533);
+    let t716 = p.m6 * (t278 * t546 + t279 * t550 + t280 * t551);
     let t717 = p.c5x * t7 * t213;
-    let t718 = p.m5 * (t687 - p.c5z * t7 * t203 - p.c5z * t7 * t561 + t717);
+    let t718 = p.m5 * (t687 - p.c5z * t7 * t203 - p.c5z * t7 * t566 + t717);
     let t719 = p.m6
-        * (t278 * t577 + t252 * t647 + t279 * t579 + t254 * t648 + t280 * t580
-            + t256 * t649);
+        * (t278 * t582 + t252 * t651 + t279 * t584 + t254 * t652 + t280 * t585
+            + t256 * t653);
     let t720 = p.m6
-        * (t712 + t278 * t595 + t279 * t596 + t254 * t651 + t280 * t597 + t256 * t652);
-    let t721 = p.m5 * p.c5x * t531;
-    let t722 = p.m6 * (t281 * t541 + t284 * t545 + t285 * t546);
-    let t723 = p.m5 * p.c5x * t550;
-    let t724 = p.m6 * (t281 * t556 + t284 * t558 + t285 * t559);
+        * (t712 + t278 * t599 + t279 * t600 + t254 * t655 + t280 * t601 + t256 * t656);
+    let t721 = p.m5 * p.c5x * t536;
+    let t722 = p.m6 * (t281 * t546 + t284 * t550 + t285 * t551);
+    let t723 = p.m5 * p.c5x * t555;
+    let t724 = p.m6 * (t281 * t561 + t284 * t563 + t285 * t564);
     let t725 = t6 * t303;
     let t726 = t7 * t8 * t305;
     let t727 = t7 * t9 * t307;
     let t728 = p.m6
-        * (t281 * t595 + t252 * t663 + t284 * t596 + t254 * t285 + t285 * t597
-            + t256 * t664);
-    let t729 = t7 * t668;
-    let t730 = t6 * t9 * t305;
-    let t731 = t6 * t8 * t671;
-    let t732 = t6 * t8 * t307;
-    let t733 = t6 * t9 * t674;
-    let t734 = p.m6 * (p.c6y * t546 - p.c6z * t545);
-    let t735 = p.m6 * (p.c6y * t559 - p.c6z * t558);
-    let t736 = p.m6 * (p.c6y * t580 - p.c6z * t579);
-    let t737 = p.m4 * (2.0 * t173 * t175 + 2.0 * t174 * t176);
-    let t738 = p.m5 * (2.0 * t210 * t616 + 2.0 * t211 * t617 + 2.0 * t174 * t212);
-    let t739 = p.m6 * (2.0 * t259 * t616 + 2.0 * t268 * t619 + 2.0 * t277 * t620);
-    let t740 = p.m5 * (2.0 * t709 + 2.0 * t210 * t211 + 2.0 * t211 * t622);
-    let t741 = p.m6 * (2.0 * t259 * t626 + 2.0 * t268 * t630 + 2.0 * t277 * t634);
-    let t742 = t259 * t636;
-    let t743 = p.m6 * (2.0 * t742 + 2.0 * t268 * t638 + 2.0 * t277 * t639);
-    let t744 = p.m5 * (t709 + t717 - p.c5z * t7 * t210 - p.c5z * t7 * t622);
-    let t745 = p.m6
-        * (t278 * t626 + t259 * t647 + t279 * t630 + t268 * t648 + t280 * t634
-            + t277 * t649);
-    let t746 = t278 * t636;
-    let t747 = p.m6
-        * (t742 + t746 + t279 * t638 + t268 * t651 + t280 * t639 + t277 * t652);
-    let t748 = p.m5 * p.c5x * t617;
-    let t749 = p.m6 * (t281 * t616 + t284 * t619 + t285 * t620);
-    let t750 = t281 * t636;
-    let t751 = p.m6
-        * (t750 + t259 * t663 + t284 * t638 + t268 * t285 + t285 * t639 + t277 * t664);
-    let t752 = p.m6 * (p.c6y * t620 - p.c6z * t619);
-    let t753 = p.m6 * (p.c6y * t634 - p.c6z * t630);
-    let t754 = p.m5 * p.c5x * t7 * t213;
-    let t755 = p.m6 * (2.0 * t278 * t647 + 2.0 * t279 * t648 + 2.0 * t280 * t649);
-    let t756 = p.m6 * (2.0 * t746 + 2.0 * t279 * t651 + 2.0 * t280 * t652);
-    let t757 = p.m6
-        * (t750 + t278 * t663 + t284 * t651 + t279 * t285 + t285 * t652 + t280 * t664);
-    let t758 = p.o6x * p.m6 * p.c6y * t7 * t8;
-    let t759 = p.o6x * p.m6 * p.c6z * t7 * t9;
-    let t760 = p.m6 * p.c6x * p.c6y * t7 * t8;
-    let t761 = p.m6 * p.c6x * p.c6z * t7 * t9;
-    let t762 = p.m6 * p.c6y * p.c6y * t6;
-    let t763 = p.m6 * p.c6z * p.c6z * t6;
-    let t764 = p.m6 * p.c6y * p.c6z * t9 * t9;
-    let t765 = p.m6 * p.c6y * p.c6z * t8 * t8;
-    let t766 = p.m6 * p.c6y * p.c6y * t8 * t9;
-    let t767 = p.m6 * p.c6z * p.c6z * t8 * t9;
-    let t768 = p.i6yy * t8 * t9;
-    let t769 = p.i6yz * t9 * t9;
-    let t770 = p.i6yz * t8 * t8;
-    let t771 = p.i6zz * t8 * t9;
-    let t772 = t323 - 0.5 * t324 - 0.5 * t325 - 0.5 * t326 + 0.5 * t327 + 0.5 * t335
-        + 0.5 * t337 + 0.5 * t338 + 0.5 * t339 + 0.5 * t340 + 0.5 * t351 + 0.5 * t352
-        + 0.5 * t353 + 0.5 * t354 + 0.5 * t355 + 0.5 * t378 + 0.5 * t379 + 0.5 * t380
-        + 0.5 * t381 + 0.5 * t382 + 0.5 * t383 + 0.5 * t387 + 0.5 * t410 + 0.5 * t411
-        + 0.5 * t415 + 0.5 * t416 + 0.5 * t417 + 0.5 * t418 + 0.5 * t419;
-    let t773 = 0.5 * t337 + 0.5 * t338 + 0.5 * t339 + 0.5 * t340 + 0.5 * t352
-        + 0.5 * t353 + 0.5 * t354 + 0.5 * t355 + 0.5 * t379 + 0.5 * t380 + 0.5 * t381
-        + 0.5 * t382 + 0.5 * t383 + 0.5 * t387 + 0.5 * t411 + 0.5 * t415 + 0.5 * t416
-        + 0.5 * t417 + 0.5 * t418 + 0.5 * t419 + 0.5 * t420 + 0.5 * t423 + 0.5 * t432
-        + 0.5 * t441;
-    let t774 = 0.5 * t352 + 0.5 * t353 + 0.5 * t354 + 0.5 * t355 + 0.5 * t379
-        + 0.5 * t380 + 0.5 * t381 + 0.5 * t382 + 0.5 * t383 + 0.5 * t387 + 0.5 * t411
-        + 0.5 * t415 + 0.5 * t416 + 0.5 * t417 + 0.5 * t418 + 0.5 * t419 + 0.5 * t442
-        + 0.5 * t451 + 0.5 * t460;
-    let t775 = 0.5 * t466 + 0.5 * t467 + 0.5 * t468 + 0.5 * t469 + 0.5 * t470
-        + 0.5 * t473 + 0.5 * t489 + 0.5 * t490 + 0.5 * t494 + 0.5 * t495 + 0.5 * t496
-        + 0.5 * t497 + 0.5 * t498;
-    let t776 = 0.5 * t504 + 0.5 * t507 + 0.5 * t508 + 0.5 * t509 + 0.5 * t510
-        + 0.5 * t511;
-    let t777 = dq2 * t772 + dq3 * t773 + dq4 * t774 + dq5 * t775 + dq6 * t776;
-    let t778 = t512 + t513 + t516 + t517 + t520 + t521 + t522 + t523 + t524 + t525
-        + 0.5 * t526 + 0.5 * t529 + 0.5 * t532 + 0.5 * t547 + 0.5 * t609 + 0.5 * t612
-        + 0.5 * t613 + 0.5 * t614;
-    let t779 = t516 + t517 + t520 + t521 + t522 + t523 + t524 + t525 + 0.5 * t548
-        + 0.5 * t551 + 0.5 * t560 + 0.5 * t641 + 0.5 * t642 + 0.5 * t643;
-    let t780 = 0.5 * t384 + 0.5 * t385 + 0.5 * t386 + 0.5 * t563 + 0.5 * t564
-        + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t572 + 0.5 * t581 + 0.5 * t582
-        + 0.5 * t587 + 0.5 * t588 + 0.5 * t590 + 0.5 * t591 + 0.5 * t593 + 0.5 * t654
-        + 0.5 * t655 + 0.5 * t656 + 0.5 * t657 + 0.5 * t658;
-    let t781 = 0.5 * t412 + 0.5 * t413 + 0.5 * t414 + 0.5 * t598 + 0.5 * t602
-        + 0.5 * t603 + 0.5 * t605 + 0.5 * t606 + 0.5 * t608 + 0.5 * t676;
-    let t782 = dq1 * t772
+        * (t281 * t599 + t252 * t319 + t284 * t600 + t254 * t285 + t285 * t601
+            + t256 * t667);
+    let t729 = t6 * t9 * t305;
+    let t730 = t6 * t8 * t671;
+    let t731 = t6 * t8 * t307;
+    let t732 = t6 * t9 * t674;
+    let t733 = p.m6 * (p.c6y * t551 - p.c6z * t550);
+    let t734 = p.m6 * (p.c6y * t564 - p.c6z * t563);
+    let t735 = p.m6 * (p.c6y * t585 - p.c6z * t584);
+    let t736 = p.m4 * (2.0 * t173 * t175 + 2.0 * t174 * t176);
+    let t737 = p.m5 * (2.0 * t210 * t620 + 2.0 * t211 * t621 + 2.0 * t174 * t212);
+    let t738 = p.m6 * (2.0 * t259 * t620 + 2.0 * t268 * t623 + 2.0 * t277 * t624);
+    let t739 = p.m5 * (2.0 * t709 + 2.0 * t210 * t211 + 2.0 * t211 * t626);
+    let t740 = p.m6 * (2.0 * t259 * t630 + 2.0 * t268 * t634 + 2.0 * t277 * t638);
+    let t741 = t259 * t640;
+    let t742 = p.m6 * (2.0 * t741 + 2.0 * t268 * t642 + 2.0 * t277 * t643);
+    let t743 = p.m5 * (t709 + t717 - p.c5z * t7 * t210 - p.c5z * t7 * t626);
+    let t744 = p.m6
+        * (t278 * t630 + t259 * t651 + t279 * t634 + t268 * t652 + t280 * t638
+            + t277 * t653);
+    let t745 = t278 * t640;
+    let t746 = p.m6
+        * (t741 + t745 + t279 * t642 + t268 * t655 + t280 * t643 + t277 * t656);
+    let t747 = p.m5 * p.c5x * t621;
+    let t748 = p.m6 * (t281 * t620 + t284 * t623 + t285 * t624);
+    let t749 = t281 * t640;
+    let t750 = p.m6
+        * (t749 + t259 * t319 + t284 * t642 + t268 * t285 + t285 * t643 + t277 * t667);
+    let t751 = p.m6 * (p.c6y * t624 - p.c6z * t623);
+    let t752 = p.m6 * (p.c6y * t638 - p.c6z * t634);
+    let t753 = p.m5 * p.c5x * t7 * t213;
+    let t754 = p.m6 * (2.0 * t278 * t651 + 2.0 * t279 * t652 + 2.0 * t280 * t653);
+    let t755 = p.m6 * (2.0 * t745 + 2.0 * t279 * t655 + 2.0 * t280 * t656);
+    let t756 = p.m6
+        * (t749 + t278 * t319 + t284 * t655 + t279 * t285 + t285 * t656 + t280 * t667);
+    let t757 = p.o6x * p.m6 * p.c6y * t7 * t8;
+    let t758 = p.o6x * p.m6 * p.c6z * t7 * t9;
+    let t759 = p.m6 * p.c6x * p.c6y * t7 * t8;
+    let t760 = p.m6 * p.c6x * p.c6z * t7 * t9;
+    let t761 = p.m6 * p.c6y * p.c6y * t6;
+    let t762 = p.m6 * p.c6z * p.c6z * t6;
+    let t763 = t8 * t327;
+    let t764 = t9 * (t8 * t322 - 2.0 * t9 * t323);
+    let t765 = t328 - 0.5 * t329 - 0.5 * t330 - 0.5 * t331 + 0.5 * t332 + 0.5 * t340
+        + 0.5 * t342 + 0.5 * t343 + 0.5 * t344 + 0.5 * t345 + 0.5 * t356 + 0.5 * t357
+        + 0.5 * t358 + 0.5 * t359 + 0.5 * t360 + 0.5 * t383 + 0.5 * t384 + 0.5 * t385
+        + 0.5 * t386 + 0.5 * t387 + 0.5 * t388 + 0.5 * t392 + 0.5 * t415 + 0.5 * t416
+        + 0.5 * t420 + 0.5 * t421 + 0.5 * t422 + 0.5 * t423 + 0.5 * t424;
+    let t766 = 0.5 * t342 + 0.5 * t343 + 0.5 * t344 + 0.5 * t345 + 0.5 * t357
+        + 0.5 * t358 + 0.5 * t359 + 0.5 * t360 + 0.5 * t384 + 0.5 * t385 + 0.5 * t386
+        + 0.5 * t387 + 0.5 * t388 + 0.5 * t392 + 0.5 * t416 + 0.5 * t420 + 0.5 * t421
+        + 0.5 * t422 + 0.5 * t423 + 0.5 * t424 + 0.5 * t425 + 0.5 * t428 + 0.5 * t437
+        + 0.5 * t446;
+    let t767 = 0.5 * t357 + 0.5 * t358 + 0.5 * t359 + 0.5 * t360 + 0.5 * t384
+        + 0.5 * t385 + 0.5 * t386 + 0.5 * t387 + 0.5 * t388 + 0.5 * t392 + 0.5 * t416
+        + 0.5 * t420 + 0.5 * t421 + 0.5 * t422 + 0.5 * t423 + 0.5 * t424 + 0.5 * t447
+        + 0.5 * t456 + 0.5 * t465;
+    let t768 = 0.5 * t471 + 0.5 * t472 + 0.5 * t473 + 0.5 * t474 + 0.5 * t475
+        + 0.5 * t478 + 0.5 * t494 + 0.5 * t495 + 0.5 * t499 + 0.5 * t500 + 0.5 * t501
+        + 0.5 * t502 + 0.5 * t503;
+    let t769 = 0.5 * t509 + 0.5 * t512 + 0.5 * t513 + 0.5 * t514 + 0.5 * t515
+        + 0.5 * t516;
+    let t770 = dq2 * t765 + dq3 * t766 + dq4 * t767 + dq5 * t768 + dq6 * t769;
+    let t771 = t517 + t518 + t521 + t522 + t525 + t526 + t527 + t528 + t529 + t530
+        + 0.5 * t531 + 0.5 * t534 + 0.5 * t537 + 0.5 * t552 + 0.5 * t613 + 0.5 * t616
+        + 0.5 * t617 + 0.5 * t618;
+    let t772 = t521 + t522 + t525 + t526 + t527 + t528 + t529 + t530 + 0.5 * t553
+        + 0.5 * t556 + 0.5 * t565 + 0.5 * t645 + 0.5 * t646 + 0.5 * t647;
+    let t773 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 + 0.5 * t568 + 0.5 * t569
+        + 0.5 * t571 + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t586 + 0.5 * t587
+        + 0.5 * t591 + 0.5 * t592 + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 + 0.5 * t658
+        + 0.5 * t659 + 0.5 * t660 + 0.5 * t661 + 0.5 * t662;
+    let t774 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 + 0.5 * t602 + 0.5 * t606
+        + 0.5 * t607 + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t676;
+    let t775 = dq1 * t765
         + dq2
             * (p.m2 * (p.c2y * p.c2z * t1 + p.c2x * p.c2y * t0) - p.i2xy * t0
-                - p.i2yz * t1 + t512 + t513 + p.m3 * (t514 + t515) + t516 + t517
-                + p.m4 * (t518 + t519) + p.m5 * (t203 * t367 + t207 * t374 + t209 * t377)
-                + t520 + t521 + t522 + p.m6 * (t252 * t400 + t254 * t406 + t256 * t409)
-                + t523 + t524 + t525) + dq3 * t778 + dq4 * t779 + dq5 * t780
-        + dq6 * t781;
-    let t783 = t516 + t517 + t520 + t521 + t522 + t523 + t524 + t525 + 0.5 * t615
-        + 0.5 * t618 + 0.5 * t621 + 0.5 * t641 + 0.5 * t644 + 0.5 * t645;
-    let t784 = 0.5 * t384 + 0.5 * t385 + 0.5 * t386 + 0.5 * t564 + 0.5 * t566
-        + 0.5 * t567 + 0.5 * t569 + 0.5 * t572 + 0.5 * t582 + 0.5 * t587 + 0.5 * t588
-        + 0.5 * t590 + 0.5 * t591 + 0.5 * t593 + 0.5 * t623 + 0.5 * t635 + 0.5 * t656
-        + 0.5 * t657 + 0.5 * t658 + 0.5 * t659 + 0.5 * t660;
-    let t785 = 0.5 * t412 + 0.5 * t413 + 0.5 * t414 + 0.5 * t602 + 0.5 * t603
-        + 0.5 * t605 + 0.5 * t606 + 0.5 * t608 + 0.5 * t640 + 0.5 * t677;
-    let t786 = dq1 * t773 + dq2 * t778
+                - p.i2yz * t1 + t517 + t518 + p.m3 * (t519 + t520) + t521 + t522
+                + p.m4 * (t523 + t524) + p.m5 * (t203 * t372 + t207 * t379 + t209 * t382)
+                + t525 + t526 + t527 + p.m6 * (t252 * t405 + t254 * t411 + t256 * t414)
+                + t528 + t529 + t530) + dq3 * t771 + dq4 * t772 + dq5 * t773
+        + dq6 * t774;
+    let t776 = t521 + t522 + t525 + t526 + t527 + t528 + t529 + t530 + 0.5 * t619
+        + 0.5 * t622 + 0.5 * t625 + 0.5 * t645 + 0.5 * t648 + 0.5 * t649;
+    let t777 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 + 0.5 * t569 + 0.5 * t571
+        + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t587 + 0.5 * t591 + 0.5 * t592
+        + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 + 0.5 * t627 + 0.5 * t639 + 0.5 * t660
+        + 0.5 * t661 + 0.5 * t662 + 0.5 * t663 + 0.5 * t664;
+    let t778 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 + 0.5 * t606 + 0.5 * t607
+        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t644 + 0.5 * t677;
+    let t779 = dq1 * t766 + dq2 * t771
         + dq3
-            * (t512 + t513 + t516 + t517 + t520 + t521 + t522 + t523 + t524 + t525 + t609
-                + t612 + p.m5 * (t210 * t428 + t211 * t430 + t212 * t431)
-                + p.m6 * (t259 * t437 + t268 * t439 + t277 * t440)) + dq4 * t783
-        + dq5 * t784 + dq6 * t785;
-    let t787 = 0.5 * t384 + 0.5 * t385 + 0.5 * t386 + 0.5 * t564 + 0.5 * t566
-        + 0.5 * t567 + 0.5 * t569 + 0.5 * t572 + 0.5 * t582 + 0.5 * t587 + 0.5 * t588
-        + 0.5 * t590 + 0.5 * t591 + 0.5 * t593 + 0.5 * t646 + 0.5 * t650 + 0.5 * t656
-        + 0.5 * t657 + 0.5 * t658 + 0.5 * t661 + 0.5 * t662;
-    let t788 = 0.5 * t412 + 0.5 * t413 + 0.5 * t414 + 0.5 * t602 + 0.5 * t603
-        + 0.5 * t605 + 0.5 * t606 + 0.5 * t608 + 0.5 * t653 + 0.5 * t678;
-    let t789 = dq1 * t774 + dq2 * t779 + dq3 * t783
+            * (t517 + t518 + t521 + t522 + t525 + t526 + t527 + t528 + t529 + t530 + t613
+                + t616 + p.m5 * (t210 * t433 + t211 * t435 + t212 * t436)
+                + p.m6 * (t259 * t442 + t268 * t444 + t277 * t445)) + dq4 * t776
+        + dq5 * t777 + dq6 * t778;
+    let t780 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 + 0.5 * t569 + 0.5 * t571
+        + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t587 + 0.5 * t591 + 0.5 * t592
+        + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 + 0.5 * t650 + 0.5 * t654 + 0.5 * t660
+        + 0.5 * t661 + 0.5 * t662 + 0.5 * t665 + 0.5 * t666;
+    let t781 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 + 0.5 * t606 + 0.5 * t607
+        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t657 + 0.5 * t678;
+    let t782 = dq1 * t767 + dq2 * t772 + dq3 * t776
         + dq4
-            * (t516 + t517 + t520 + t521 + t522 + t523 + t524 + t525 + t641
-                + p.m5 * (p.c5z * t6 * t447 - p.c5z * t7 * t449 + t213 * t450)
-                + p.m6 * (t278 * t456 + t279 * t458 + t280 * t459)) + dq5 * t787
-        + dq6 * t788;
-    let t790 = 0.5 * t491 + 0.5 * t492 + 0.5 * t493 + 0.5 * t665 + 0.5 * t669
+            * (t521 + t522 + t525 + t526 + t527 + t528 + t529 + t530 + t645
+                + p.m5 * (p.c5z * t6 * t452 - p.c5z * t7 * t454 + t213 * t455)
+                + p.m6 * (t278 * t461 + t279 * t463 + t280 * t464)) + dq5 * t780
+        + dq6 * t781;
+    let t783 = 0.5 * t496 + 0.5 * t497 + 0.5 * t498 + 0.5 * t668 + 0.5 * t669
         + 0.5 * t670 + 0.5 * t672 + 0.5 * t673 + 0.5 * t675 + 0.5 * t679;
-    let t791 = dq1 * t775 + dq2 * t780 + dq3 * t784 + dq4 * t787
+    let t784 = dq1 * t768 + dq2 * t773 + dq3 * t777 + dq4 * t780
         + dq5
-            * (t471 + t472 + p.m5 * p.c5x * t464
-                + p.m6 * (t281 * t484 + t284 * t487 + t285 * t488) + t67 * t303
-                + t305 * t474 + t307 * t478) + dq6 * t790;
-    let t792 = dq1 * t776 + dq2 * t781 + dq3 * t785 + dq4 * t788 + dq5 * t790
-        + dq6 * (t505 + t506 + p.m6 * (p.c6y * t503 - p.c6z * t502));
-    let t793 = 0.5 * t526 + 0.5 * t529 + 0.5 * t532 + 0.5 * t547 - 0.5 * t609
-        - 0.5 * t612 - 0.5 * t613 - 0.5 * t614;
-    let t794 = 0.5 * t548 + 0.5 * t551 + 0.5 * t560 - 0.5 * t641 - 0.5 * t642
-        - 0.5 * t643;
-    let t795 = 0.5 * t563 - 0.5 * t384 - 0.5 * t385 - 0.5 * t386 + 0.5 * t564
-        + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t572 + 0.5 * t581 + 0.5 * t582
-        + 0.5 * t587 + 0.5 * t588 + 0.5 * t590 + 0.5 * t591 + 0.5 * t593 - 0.5 * t654
-        - 0.5 * t655 - 0.5 * t656 - 0.5 * t657 - 0.5 * t658;
-    let t796 = 0.5 * t598 - 0.5 * t412 - 0.5 * t413 - 0.5 * t414 + 0.5 * t602
-        + 0.5 * t603 + 0.5 * t605 + 0.5 * t606 + 0.5 * t608 - 0.5 * t676;
-    let t797 = dq1
-        * (0.5 * t324 - t323 + 0.5 * t325 + 0.5 * t326 - 0.5 * t327 - 0.5 * t335
-            - 0.5 * t337 - 0.5 * t338 - 0.5 * t339 - 0.5 * t340 - 0.5 * t351 - 0.5 * t352
-            - 0.5 * t353 - 0.5 * t354 - 0.5 * t355 - 0.5 * t378 - 0.5 * t379 - 0.5 * t380
-            - 0.5 * t381 - 0.5 * t382 - 0.5 * t383 - 0.5 * t387 - 0.5 * t410 - 0.5 * t411
-            - 0.5 * t415 - 0.5 * t416 - 0.5 * t417 - 0.5 * t418 - 0.5 * t419)
-        + dq3 * t793 + dq4 * t794 + dq5 * t795 + dq6 * t796;
-    let t798 = 0.5 * t680 + 0.5 * t681 + 0.5 * t682 + 0.5 * t683;
-    let t799 = 0.5 * t684 + 0.5 * t685 + 0.5 * t686;
-    let t800 = 0.5 * t688 + 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692
+            * (t476 + t477 + p.m5 * p.c5x * t469
+                + p.m6 * (t281 * t489 + t284 * t492 + t285 * t493) + t67 * t303
+                + t305 * t479 + t307 * t483) + dq6 * t783;
+    let t785 = dq1 * t769 + dq2 * t774 + dq3 * t778 + dq4 * t781 + dq5 * t783
+        + dq6 * (t510 + t511 + p.m6 * (p.c6y * t508 - p.c6z * t507));
+    let t786 = 0.5 * t531 + 0.5 * t534 + 0.5 * t537 + 0.5 * t552 - 0.5 * t613
+        - 0.5 * t616 - 0.5 * t617 - 0.5 * t618;
+    let t787 = 0.5 * t553 + 0.5 * t556 + 0.5 * t565 - 0.5 * t645 - 0.5 * t646
+        - 0.5 * t647;
+    let t788 = 0.5 * t568 - 0.5 * t389 - 0.5 * t390 - 0.5 * t391 + 0.5 * t569
+        + 0.5 * t571 + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t586 + 0.5 * t587
+        + 0.5 * t591 + 0.5 * t592 + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 - 0.5 * t658
+        - 0.5 * t659 - 0.5 * t660 - 0.5 * t661 - 0.5 * t662;
+    let t789 = 0.5 * t602 - 0.5 * t417 - 0.5 * t418 - 0.5 * t419 + 0.5 * t606
+        + 0.5 * t607 + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 - 0.5 * t676;
+    let t790 = dq1
+        * (0.5 * t329 - t328 + 0.5 * t330 + 0.5 * t331 - 0.5 * t332 - 0.5 * t340
+            - 0.5 * t342 - 0.5 * t343 - 0.5 * t344 - 0.5 * t345 - 0.5 * t356 - 0.5 * t357
+            - 0.5 * t358 - 0.5 * t359 - 0.5 * t360 - 0.5 * t383 - 0.5 * t384 - 0.5 * t385
+            - 0.5 * t386 - 0.5 * t387 - 0.5 * t388 - 0.5 * t392 - 0.5 * t415 - 0.5 * t416
+            - 0.5 * t420 - 0.5 * t421 - 0.5 * t422 - 0.5 * t423 - 0.5 * t424)
+        + dq3 * t786 + dq4 * t787 + dq5 * t788 + dq6 * t789;
+    let t791 = 0.5 * t680 + 0.5 * t681 + 0.5 * t682 + 0.5 * t683;
+    let t792 = 0.5 * t684 + 0.5 * t685 + 0.5 * t686;
+    let t793 = 0.5 * t688 + 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692
         + 0.5 * t693 + 0.5 * t694 + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698
         - 0.5 * t699;
-    let t801 = 0.5 * t700 + 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704
+    let t794 = 0.5 * t700 + 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704
         - 0.5 * t705;
-    let t802 = dq3 * t798 + dq4 * t799 + dq5 * t800 + dq6 * t801;
-    let t803 = 0.5 * t706 + 0.5 * t707 + 0.5 * t708 + 0.5 * t714 + 0.5 * t715
+    let t795 = dq3 * t791 + dq4 * t792 + dq5 * t793 + dq6 * t794;
+    let t796 = 0.5 * t706 + 0.5 * t707 + 0.5 * t708 + 0.5 * t714 + 0.5 * t715
         + 0.5 * t716;
-    let t804 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
+    let t797 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
         + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t710
         + 0.5 * t711 + 0.5 * t721 + 0.5 * t722;
-    let t805 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t713 + 0.5 * t734;
-    let t806 = dq1 * t793 + dq2 * t798
+    let t798 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
+        + 0.5 * t713 + 0.5 * t733;
+    let t799 = dq1 * t786 + dq2 * t791
         + dq3
             * (p.m3 * (p.o3x * p.c3z * t2 - p.o3x * p.c3x * t3)
-                + p.m4 * (t175 * t527 + t176 * t528)
-                + p.m5 * (t210 * t530 + t211 * t531 + t212 * t528)
-                + p.m6 * (t259 * t541 + t268 * t545 + t277 * t546)) + dq4 * t803
-        + dq5 * t804 + dq6 * t805;
-    let t807 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
+                + p.m4 * (t175 * t532 + t176 * t533)
+                + p.m5 * (t210 * t535 + t211 * t536 + t212 * t533)
+                + p.m6 * (t259 * t546 + t268 * t550 + t277 * t551)) + dq4 * t796
+        + dq5 * t797 + dq6 * t798;
+    let t800 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
         + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t718
         + 0.5 * t719 + 0.5 * t723 + 0.5 * t724;
-    let t808 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t720 + 0.5 * t735;
-    let t809 = dq1 * t794 + dq2 * t799 + dq3 * t803
+    let t801 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
+        + 0.5 * t720 + 0.5 * t734;
+    let t802 = dq1 * t787 + dq2 * t792 + dq3 * t796
         + dq4
             * (p.m4 * (p.c4z * t165 - p.c4x * t170)
-                + p.m5 * (p.c5z * t6 * t549 - p.c5z * t7 * t550 + t170 * t213)
-                + p.m6 * (t278 * t556 + t279 * t558 + t280 * t559)) + dq5 * t807
-        + dq6 * t808;
-    let t810 = 0.5 * t583 - 0.5 * t584 + 0.5 * t585 + 0.5 * t728 + 0.5 * t729
-        - 0.5 * t730 + 0.5 * t731 - 0.5 * t732 - 0.5 * t733 + 0.5 * t736;
-    let t811 = dq1 * t795 + dq2 * t800 + dq3 * t804 + dq4 * t807
+                + p.m5 * (p.c5z * t6 * t554 - p.c5z * t7 * t555 + t170 * t213)
+                + p.m6 * (t278 * t561 + t279 * t563 + t280 * t564)) + dq5 * t800
+        + dq6 * t801;
+    let t803 = 0.5 * t325 + 0.5 * t326 - 0.5 * t588 + 0.5 * t589 + 0.5 * t728
+        - 0.5 * t729 + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 + 0.5 * t735;
+    let t804 = dq1 * t788 + dq2 * t793 + dq3 * t797 + dq4 * t800
         + dq5
-            * (t570 - t571 + p.m5 * p.c5x * t561
-                + p.m6 * (t281 * t577 + t284 * t579 + t285 * t580) + t725 - t726 + t727)
-        + dq6 * t810;
-    let t812 = dq1 * t796 + dq2 * t801 + dq3 * t805 + dq4 * t808 + dq5 * t810
-        + dq6 * (p.m6 * (p.c6y * t597 - p.c6z * t596) - t599 - t600);
-    let t813 = 0.5 * t609 - 0.5 * t526 - 0.5 * t529 - 0.5 * t532 - 0.5 * t547
-        + 0.5 * t612 + 0.5 * t613 + 0.5 * t614;
-    let t814 = 0.5 * t615 + 0.5 * t618 + 0.5 * t621 - 0.5 * t641 - 0.5 * t644
-        - 0.5 * t645;
-    let t815 = 0.5 * t564 - 0.5 * t384 - 0.5 * t385 - 0.5 * t386 + 0.5 * t566
-        + 0.5 * t567 + 0.5 * t569 + 0.5 * t572 + 0.5 * t582 + 0.5 * t587 + 0.5 * t588
-        + 0.5 * t590 + 0.5 * t591 + 0.5 * t593 + 0.5 * t623 + 0.5 * t635 - 0.5 * t656
-        - 0.5 * t657 - 0.5 * t658 - 0.5 * t659 - 0.5 * t660;
-    let t816 = 0.5 * t602 - 0.5 * t412 - 0.5 * t413 - 0.5 * t414 + 0.5 * t603
-        + 0.5 * t605 + 0.5 * t606 + 0.5 * t608 + 0.5 * t640 - 0.5 * t677;
-    let t817 = dq1
-        * (-0.5 * t337 - 0.5 * t338 - 0.5 * t339 - 0.5 * t340 - 0.5 * t352 - 0.5 * t353
-            - 0.5 * t354 - 0.5 * t355 - 0.5 * t379 - 0.5 * t380 - 0.5 * t381 - 0.5 * t382
-            - 0.5 * t383 - 0.5 * t387 - 0.5 * t411 - 0.5 * t415 - 0.5 * t416 - 0.5 * t417
-            - 0.5 * t418 - 0.5 * t419 - 0.5 * t420 - 0.5 * t423 - 0.5 * t432
-            - 0.5 * t441) + dq2 * t813 + dq4 * t814 + dq5 * t815 + dq6 * t816;
-    let t818 = 0.5 * t706 + 0.5 * t707 + 0.5 * t708 - 0.5 * t714 - 0.5 * t715
+            * (t575 - t576 + p.m5 * p.c5x * t566
+                + p.m6 * (t281 * t582 + t284 * t584 + t285 * t585) + t725 - t726 + t727)
+        + dq6 * t803;
+    let t805 = dq1 * t789 + dq2 * t794 + dq3 * t798 + dq4 * t801 + dq5 * t803
+        + dq6 * (p.m6 * (p.c6y * t601 - p.c6z * t600) - t603 - t604);
+    let t806 = 0.5 * t613 - 0.5 * t531 - 0.5 * t534 - 0.5 * t537 - 0.5 * t552
+        + 0.5 * t616 + 0.5 * t617 + 0.5 * t618;
+    let t807 = 0.5 * t619 + 0.5 * t622 + 0.5 * t625 - 0.5 * t645 - 0.5 * t648
+        - 0.5 * t649;
+    let t808 = 0.5 * t569 - 0.5 * t389 - 0.5 * t390 - 0.5 * t391 + 0.5 * t571
+        + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t587 + 0.5 * t591 + 0.5 * t592
+        + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 + 0.5 * t627 + 0.5 * t639 - 0.5 * t660
+        - 0.5 * t661 - 0.5 * t662 - 0.5 * t663 - 0.5 * t664;
+    let t809 = 0.5 * t606 - 0.5 * t417 - 0.5 * t418 - 0.5 * t419 + 0.5 * t607
+        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t644 - 0.5 * t677;
+    let t810 = dq1
+        * (-0.5 * t342 - 0.5 * t343 - 0.5 * t344 - 0.5 * t345 - 0.5 * t357 - 0.5 * t358
+            - 0.5 * t359 - 0.5 * t360 - 0.5 * t384 - 0.5 * t385 - 0.5 * t386 - 0.5 * t387
+            - 0.5 * t388 - 0.5 * t392 - 0.5 * t416 - 0.5 * t420 - 0.5 * t421 - 0.5 * t422
+            - 0.5 * t423 - 0.5 * t424 - 0.5 * t425 - 0.5 * t428 - 0.5 * t437
+            - 0.5 * t446) + dq2 * t806 + dq4 * t807 + dq5 * t808 + dq6 * t809;
+    let t811 = 0.5 * t706 + 0.5 * t707 + 0.5 * t708 - 0.5 * t714 - 0.5 * t715
         - 0.5 * t716;
-    let t819 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
+    let t812 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
         + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t710
         + 0.5 * t711 - 0.5 * t721 - 0.5 * t722;
+    let t813 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
+        + 0.5 * t713 - 0.5 * t733;
+    let t814 = dq1 * t806 + dq2 * (-0.5 * t680 - 0.5 * t681 - 0.5 * t682 - 0.5 * t683)
+        + dq4 * t811 + dq5 * t812 + dq6 * t813;
+    let t815 = 0.5 * t736 + 0.5 * t737 + 0.5 * t738;
+    let t816 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
+        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t739
+        + 0.5 * t740;
+    let t817 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
+        + 0.5 * t742;
+    let t818 = dq4 * t815 + dq5 * t816 + dq6 * t817;
+    let t819 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
+        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t743
+        + 0.5 * t744 + 0.5 * t747 + 0.5 * t748;
     let t820 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t713 - 0.5 * t734;
-    let t821 = dq1 * t813 + dq2 * (-0.5 * t680 - 0.5 * t681 - 0.5 * t682 - 0.5 * t683)
-        + dq4 * t818 + dq5 * t819 + dq6 * t820;
-    let t822 = 0.5 * t737 + 0.5 * t738 + 0.5 * t739;
-    let t823 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t740
-        + 0.5 * t741;
-    let t824 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t743;
-    let t825 = dq4 * t822 + dq5 * t823 + dq6 * t824;
-    let t826 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t744
-        + 0.5 * t745 + 0.5 * t748 + 0.5 * t749;
-    let t827 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t747 + 0.5 * t752;
-    let t828 = dq1 * t814 + dq2 * t818 + dq3 * t822
+        + 0.5 * t746 + 0.5 * t751;
+    let t821 = dq1 * t807 + dq2 * t811 + dq3 * t815
         + dq4
             * (p.m4 * (p.c4z * t173 - p.c4x * t174)
-                + p.m5 * (p.c5z * t6 * t616 - p.c5z * t7 * t617 + t174 * t213)
-                + p.m6 * (t278 * t616 + t279 * t619 + t280 * t620)) + dq5 * t826
-        + dq6 * t827;
-    let t829 = 0.5 * t583 - 0.5 * t584 + 0.5 * t585 + 0.5 * t729 - 0.5 * t730
-        + 0.5 * t731 - 0.5 * t732 - 0.5 * t733 + 0.5 * t751 + 0.5 * t753;
-    let t830 = dq1 * t815 + dq2 * t819 + dq3 * t823 + dq4 * t826
+                + p.m5 * (p.c5z * t6 * t620 - p.c5z * t7 * t621 + t174 * t213)
+                + p.m6 * (t278 * t620 + t279 * t623 + t280 * t624)) + dq5 * t819
+        + dq6 * t820;
+    let t822 = 0.5 * t325 + 0.5 * t326 - 0.5 * t588 + 0.5 * t589 - 0.5 * t729
+        + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 + 0.5 * t750 + 0.5 * t752;
+    let t823 = dq1 * t808 + dq2 * t812 + dq3 * t816 + dq4 * t819
         + dq5
-            * (t570 - t571 + t725 - t726 + t727 + p.m5 * p.c5x * t622
-                + p.m6 * (t281 * t626 + t284 * t630 + t285 * t634)) + dq6 * t829;
-    let t831 = dq1 * t816 + dq2 * t820 + dq3 * t824 + dq4 * t827 + dq5 * t829
-        + dq6 * (p.m6 * (p.c6y * t639 - p.c6z * t638) - t599 - t600);
-    let t832 = 0.5 * t641 - 0.5 * t548 - 0.5 * t551 - 0.5 * t560 + 0.5 * t642
-        + 0.5 * t643;
-    let t833 = 0.5 * t641 - 0.5 * t615 - 0.5 * t618 - 0.5 * t621 + 0.5 * t644
-        + 0.5 * t645;
-    let t834 = 0.5 * t564 - 0.5 * t384 - 0.5 * t385 - 0.5 * t386 + 0.5 * t566
-        + 0.5 * t567 + 0.5 * t569 + 0.5 * t572 + 0.5 * t582 + 0.5 * t587 + 0.5 * t588
-        + 0.5 * t590 + 0.5 * t591 + 0.5 * t593 + 0.5 * t646 + 0.5 * t650 - 0.5 * t656
-        - 0.5 * t657 - 0.5 * t658 - 0.5 * t661 - 0.5 * t662;
-    let t835 = 0.5 * t602 - 0.5 * t412 - 0.5 * t413 - 0.5 * t414 + 0.5 * t603
-        + 0.5 * t605 + 0.5 * t606 + 0.5 * t608 + 0.5 * t653 - 0.5 * t678;
-    let t836 = dq1
-        * (-0.5 * t352 - 0.5 * t353 - 0.5 * t354 - 0.5 * t355 - 0.5 * t379 - 0.5 * t380
-            - 0.5 * t381 - 0.5 * t382 - 0.5 * t383 - 0.5 * t387 - 0.5 * t411 - 0.5 * t415
-            - 0.5 * t416 - 0.5 * t417 - 0.5 * t418 - 0.5 * t419 - 0.5 * t442 - 0.5 * t451
-            - 0.5 * t460) + dq2 * t832 + dq3 * t833 + dq5 * t834 + dq6 * t835;
-    let t837 = 0.5 * t714 - 0.5 * t706 - 0.5 * t707 - 0.5 * t708 + 0.5 * t715
+            * (t575 - t576 + t725 - t726 + t727 + p.m5 * p.c5x * t626
+                + p.m6 * (t281 * t630 + t284 * t634 + t285 * t638)) + dq6 * t822;
+    let t824 = dq1 * t809 + dq2 * t813 + dq3 * t817 + dq4 * t820 + dq5 * t822
+        + dq6 * (p.m6 * (p.c6y * t643 - p.c6z * t642) - t603 - t604);
+    let t825 = 0.5 * t645 - 0.5 * t553 - 0.5 * t556 - 0.5 * t565 + 0.5 * t646
+        + 0.5 * t647;
+    let t826 = 0.5 * t645 - 0.5 * t619 - 0.5 * t622 - 0.5 * t625 + 0.5 * t648
+        + 0.5 * t649;
+    let t827 = 0.5 * t569 - 0.5 * t389 - 0.5 * t390 - 0.5 * t391 + 0.5 * t571
+        + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t587 + 0.5 * t591 + 0.5 * t592
+        + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 + 0.5 * t650 + 0.5 * t654 - 0.5 * t660
+        - 0.5 * t661 - 0.5 * t662 - 0.5 * t665 - 0.5 * t666;
+    let t828 = 0.5 * t606 - 0.5 * t417 - 0.5 * t418 - 0.5 * t419 + 0.5 * t607
+        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t657 - 0.5 * t678;
+    let t829 = dq1
+        * (-0.5 * t357 - 0.5 * t358 - 0.5 * t359 - 0.5 * t360 - 0.5 * t384 - 0.5 * t385
+            - 0.5 * t386 - 0.5 * t387 - 0.5 * t388 - 0.5 * t392 - 0.5 * t416 - 0.5 * t420
+            - 0.5 * t421 - 0.5 * t422 - 0.5 * t423 - 0.5 * t424 - 0.5 * t447 - 0.5 * t456
+            - 0.5 * t465) + dq2 * t825 + dq3 * t826 + dq5 * t827 + dq6 * t828;
+    let t830 = 0.5 * t714 - 0.5 * t706 - 0.5 * t707 - 0.5 * t708 + 0.5 * t715
         + 0.5 * t716;
-    let t838 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
+    let t831 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
         + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t718
         + 0.5 * t719 - 0.5 * t723 - 0.5 * t724;
-    let t839 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t720 - 0.5 * t735;
-    let t840 = dq1 * t832 + dq2 * (-0.5 * t684 - 0.5 * t685 - 0.5 * t686) + dq3 * t837
-        + dq5 * t838 + dq6 * t839;
-    let t841 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t744
-        + 0.5 * t745 - 0.5 * t748 - 0.5 * t749;
-    let t842 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t747 - 0.5 * t752;
-    let t843 = dq1 * t833 + dq2 * t837 + dq3 * (-0.5 * t737 - 0.5 * t738 - 0.5 * t739)
-        + dq5 * t841 + dq6 * t842;
-    let t844 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + t754
+    let t832 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
+        + 0.5 * t720 - 0.5 * t734;
+    let t833 = dq1 * t825 + dq2 * (-0.5 * t684 - 0.5 * t685 - 0.5 * t686) + dq3 * t830
+        + dq5 * t831 + dq6 * t832;
+    let t834 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
+        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t743
+        + 0.5 * t744 - 0.5 * t747 - 0.5 * t748;
+    let t835 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
+        + 0.5 * t746 - 0.5 * t751;
+    let t836 = dq1 * t826 + dq2 * t830 + dq3 * (-0.5 * t736 - 0.5 * t737 - 0.5 * t738)
+        + dq5 * t834 + dq6 * t835;
+    let t837 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
+        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + t753
+        + 0.5 * t754;
+    let t838 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
         + 0.5 * t755;
-    let t845 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t756;
-    let t846 = dq5 * t844 + dq6 * t845;
-    let t847 = 0.5 * t583 - 0.5 * t584 + 0.5 * t585 + 0.5 * t729 - 0.5 * t730
-        + 0.5 * t731 - 0.5 * t732 - 0.5 * t733 + 0.5 * t757 + 0.5 * t758 - 0.5 * t759
-        + 0.5 * t760 - 0.5 * t761 + 0.5 * t762 + 0.5 * t763;
-    let t848 = dq1 * t834 + dq2 * t838 + dq3 * t841 + dq4 * t844
+    let t839 = dq5 * t837 + dq6 * t838;
+    let t840 = 0.5 * t325 + 0.5 * t326 - 0.5 * t588 + 0.5 * t589 - 0.5 * t729
+        + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 + 0.5 * t756 + 0.5 * t757 - 0.5 * t758
+        + 0.5 * t759 - 0.5 * t760 + 0.5 * t761 + 0.5 * t762;
+    let t841 = dq1 * t827 + dq2 * t831 + dq3 * t834 + dq4 * t837
         + dq5
-            * (t570 - t571 + t725 - t726 + t727 - p.m5 * p.c5x * p.c5z * t6
-                + p.m6 * (t281 * t647 + t284 * t648 + t285 * t649)) + dq6 * t847;
-    let t849 = dq1 * t835 + dq2 * t839 + dq3 * t842 + dq4 * t845 + dq5 * t847
+            * (t575 - t576 + t725 - t726 + t727 - p.m5 * p.c5x * p.c5z * t6
+                + p.m6 * (t281 * t651 + t284 * t652 + t285 * t653)) + dq6 * t840;
+    let t842 = dq1 * t828 + dq2 * t832 + dq3 * t835 + dq4 * t838 + dq5 * t840
         + dq6
-            * (p.o5x * p.m6 * p.c6y * t9 - t599 - t600 + p.o5x * p.m6 * p.c6z * t8
+            * (p.o5x * p.m6 * p.c6y * t9 - t603 - t604 + p.o5x * p.m6 * p.c6z * t8
                 + p.o6x * p.m6 * p.c6y * t6 * t9 + p.o6x * p.m6 * p.c6z * t6 * t8
                 + p.m6 * p.c6x * p.c6y * t6 * t9 + p.m6 * p.c6x * p.c6z * t6 * t8);
-    let t850 = 0.5 * t384 + 0.5 * t385 + 0.5 * t386 - 0.5 * t563 - 0.5 * t564
-        - 0.5 * t566 - 0.5 * t567 - 0.5 * t569 - 0.5 * t572 - 0.5 * t581 - 0.5 * t582
-        - 0.5 * t587 - 0.5 * t588 - 0.5 * t590 - 0.5 * t591 - 0.5 * t593 + 0.5 * t654
-        + 0.5 * t655 + 0.5 * t656 + 0.5 * t657 + 0.5 * t658;
-    let t851 = 0.5 * t384 + 0.5 * t385 + 0.5 * t386 - 0.5 * t564 - 0.5 * t566
-        - 0.5 * t567 - 0.5 * t569 - 0.5 * t572 - 0.5 * t582 - 0.5 * t587 - 0.5 * t588
-        - 0.5 * t590 - 0.5 * t591 - 0.5 * t593 - 0.5 * t623 - 0.5 * t635 + 0.5 * t656
-        + 0.5 * t657 + 0.5 * t658 + 0.5 * t659 + 0.5 * t660;
-    let t852 = 0.5 * t384 + 0.5 * t385 + 0.5 * t386 - 0.5 * t564 - 0.5 * t566
-        - 0.5 * t567 - 0.5 * t569 - 0.5 * t572 - 0.5 * t582 - 0.5 * t587 - 0.5 * t588
-        - 0.5 * t590 - 0.5 * t591 - 0.5 * t593 - 0.5 * t646 - 0.5 * t650 + 0.5 * t656
-        + 0.5 * t657 + 0.5 * t658 + 0.5 * t661 + 0.5 * t662;
-    let t853 = 0.5 * t665 - 0.5 * t491 - 0.5 * t492 - 0.5 * t493 + 0.5 * t669
+    let t843 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 - 0.5 * t568 - 0.5 * t569
+        - 0.5 * t571 - 0.5 * t572 - 0.5 * t574 - 0.5 * t577 - 0.5 * t586 - 0.5 * t587
+        - 0.5 * t591 - 0.5 * t592 - 0.5 * t594 - 0.5 * t595 - 0.5 * t597 + 0.5 * t658
+        + 0.5 * t659 + 0.5 * t660 + 0.5 * t661 + 0.5 * t662;
+    let t844 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 - 0.5 * t569 - 0.5 * t571
+        - 0.5 * t572 - 0.5 * t574 - 0.5 * t577 - 0.5 * t587 - 0.5 * t591 - 0.5 * t592
+        - 0.5 * t594 - 0.5 * t595 - 0.5 * t597 - 0.5 * t627 - 0.5 * t639 + 0.5 * t660
+        + 0.5 * t661 + 0.5 * t662 + 0.5 * t663 + 0.5 * t664;
+    let t845 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 - 0.5 * t569 - 0.5 * t571
+        - 0.5 * t572 - 0.5 * t574 - 0.5 * t577 - 0.5 * t587 - 0.5 * t591 - 0.5 * t592
+        - 0.5 * t594 - 0.5 * t595 - 0.5 * t597 - 0.5 * t650 - 0.5 * t654 + 0.5 * t660
+        + 0.5 * t661 + 0.5 * t662 + 0.5 * t665 + 0.5 * t666;
+    let t846 = 0.5 * t668 - 0.5 * t496 - 0.5 * t497 - 0.5 * t498 + 0.5 * t669
         + 0.5 * t670 + 0.5 * t672 + 0.5 * t673 + 0.5 * t675 - 0.5 * t679;
-    let t854 = dq1
-        * (-0.5 * t466 - 0.5 * t467 - 0.5 * t468 - 0.5 * t469 - 0.5 * t470 - 0.5 * t473
-            - 0.5 * t489 - 0.5 * t490 - 0.5 * t494 - 0.5 * t495 - 0.5 * t496 - 0.5 * t497
-            - 0.5 * t498) + dq2 * t850 + dq3 * t851 + dq4 * t852 + dq6 * t853;
-    let t855 = 0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
+    let t847 = dq1
+        * (-0.5 * t471 - 0.5 * t472 - 0.5 * t473 - 0.5 * t474 - 0.5 * t475 - 0.5 * t478
+            - 0.5 * t494 - 0.5 * t495 - 0.5 * t499 - 0.5 * t500 - 0.5 * t501 - 0.5 * t502
+            - 0.5 * t503) + dq2 * t843 + dq3 * t844 + dq4 * t845 + dq6 * t846;
+    let t848 = 0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
         - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699 - 0.5 * t710
         - 0.5 * t711 + 0.5 * t721 + 0.5 * t722;
-    let t856 = 0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
+    let t849 = 0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
         - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699 - 0.5 * t718
         - 0.5 * t719 + 0.5 * t723 + 0.5 * t724;
-    let t857 = 0.5 * t584 - 0.5 * t583 - 0.5 * t585 + 0.5 * t728 + 0.5 * t729
-        - 0.5 * t730 + 0.5 * t731 - 0.5 * t732 - 0.5 * t733 - 0.5 * t736;
-    let t858 = dq1 * t850
+    let t850 = 0.5 * t325 - 0.5 * t326 + 0.5 * t588 - 0.5 * t589 + 0.5 * t728
+        - 0.5 * t729 + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 - 0.5 * t735;
+    let t851 = dq1 * t843
         + dq2
             * (0.5 * t691 - 0.5 * t688 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692
                 - 0.5 * t693 - 0.5 * t694 - 0.5 * t695 + 0.5 * t696 - 0.5 * t697
-                - 0.5 * t698 + 0.5 * t699) + dq3 * t855 + dq4 * t856 + dq6 * t857;
-    let t859 = 0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
-        - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699 - 0.5 * t744
-        - 0.5 * t745 + 0.5 * t748 + 0.5 * t749;
-    let t860 = 0.5 * t584 - 0.5 * t583 - 0.5 * t585 + 0.5 * t729 - 0.5 * t730
-        + 0.5 * t731 - 0.5 * t732 - 0.5 * t733 + 0.5 * t751 - 0.5 * t753;
-    let t861 = dq1 * t851 + dq2 * t855
+                - 0.5 * t698 + 0.5 * t699) + dq3 * t848 + dq4 * t849 + dq6 * t850;
+    let t852 = 0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
+        - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699 - 0.5 * t743
+        - 0.5 * t744 + 0.5 * t747 + 0.5 * t748;
+    let t853 = 0.5 * t325 - 0.5 * t326 + 0.5 * t588 - 0.5 * t589 - 0.5 * t729
+        + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 + 0.5 * t750 - 0.5 * t752;
+    let t854 = dq1 * t844 + dq2 * t848
         + dq3
             * (0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
                 - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699
-                - 0.5 * t740 - 0.5 * t741) + dq4 * t859 + dq6 * t860;
-    let t862 = 0.5 * t584 - 0.5 * t583 - 0.5 * t585 + 0.5 * t729 - 0.5 * t730
-        + 0.5 * t731 - 0.5 * t732 - 0.5 * t733 + 0.5 * t757 - 0.5 * t758 + 0.5 * t759
-        - 0.5 * t760 + 0.5 * t761 - 0.5 * t762 - 0.5 * t763;
-    let t863 = dq1 * t852 + dq2 * t856 + dq3 * t859
+                - 0.5 * t739 - 0.5 * t740) + dq4 * t852 + dq6 * t853;
+    let t855 = 0.5 * t325 - 0.5 * t326 + 0.5 * t588 - 0.5 * t589 - 0.5 * t729
+        + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 + 0.5 * t756 - 0.5 * t757 + 0.5 * t758
+        - 0.5 * t759 + 0.5 * t760 - 0.5 * t761 - 0.5 * t762;
+    let t856 = dq1 * t845 + dq2 * t849 + dq3 * t852
         + dq4
             * (0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
-                - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699 - t754
-                - 0.5 * t755) + dq6 * t862;
-    let t864 = t764 - t765 - t766 + t767 + t768 - t769 + t770 - t771;
-    let t865 = dq1 * t853 + dq2 * t857 + dq3 * t860 + dq4 * t862 + dq5 * t864
+                - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699 - t753
+                - 0.5 * t754) + dq6 * t855;
+    let t857 = 0.5 * t763 + 0.5 * t764;
+    let t858 = dq1 * t846 + dq2 * t850 + dq3 * t853 + dq4 * t855 + dq5 * t857
         + dq6
-            * (t666 - t667 - p.o6x * p.m6 * p.c6y * t8 + p.o6x * p.m6 * p.c6z * t9
+            * (t320 - t321 - p.o6x * p.m6 * p.c6y * t8 + p.o6x * p.m6 * p.c6z * t9
                 - p.m6 * p.c6x * p.c6y * t8 + p.m6 * p.c6x * p.c6z * t9);
-    let t866 = 0.5 * t412 + 0.5 * t413 + 0.5 * t414 - 0.5 * t598 - 0.5 * t602
-        - 0.5 * t603 - 0.5 * t605 - 0.5 * t606 - 0.5 * t608 + 0.5 * t676;
-    let t867 = 0.5 * t412 + 0.5 * t413 + 0.5 * t414 - 0.5 * t602 - 0.5 * t603
-        - 0.5 * t605 - 0.5 * t606 - 0.5 * t608 - 0.5 * t640 + 0.5 * t677;
-    let t868 = 0.5 * t412 + 0.5 * t413 + 0.5 * t414 - 0.5 * t602 - 0.5 * t603
-        - 0.5 * t605 - 0.5 * t606 - 0.5 * t608 - 0.5 * t653 + 0.5 * t678;
-    let t869 = 0.5 * t491 + 0.5 * t492 + 0.5 * t493 - 0.5 * t665 - 0.5 * t669
+    let t859 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 - 0.5 * t602 - 0.5 * t606
+        - 0.5 * t607 - 0.5 * t609 - 0.5 * t610 - 0.5 * t612 + 0.5 * t676;
+    let t860 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 - 0.5 * t606 - 0.5 * t607
+        - 0.5 * t609 - 0.5 * t610 - 0.5 * t612 - 0.5 * t644 + 0.5 * t677;
+    let t861 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 - 0.5 * t606 - 0.5 * t607
+        - 0.5 * t609 - 0.5 * t610 - 0.5 * t612 - 0.5 * t657 + 0.5 * t678;
+    let t862 = 0.5 * t496 + 0.5 * t497 + 0.5 * t498 - 0.5 * t668 - 0.5 * t669
         - 0.5 * t670 - 0.5 * t672 - 0.5 * t673 - 0.5 * t675 + 0.5 * t679;
-    let t870 = dq1
-        * (-0.5 * t504 - 0.5 * t507 - 0.5 * t508 - 0.5 * t509 - 0.5 * t510 - 0.5 * t511)
-        + dq2 * t866 + dq3 * t867 + dq4 * t868 + dq5 * t869;
-    let t871 = 0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
-        - 0.5 * t713 + 0.5 * t734;
-    let t872 = 0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
-        - 0.5 * t720 + 0.5 * t735;
-    let t873 = 0.5 * t583 - 0.5 * t584 + 0.5 * t585 - 0.5 * t728 - 0.5 * t729
-        + 0.5 * t730 - 0.5 * t731 + 0.5 * t732 + 0.5 * t733 + 0.5 * t736;
-    let t874 = dq1 * t866
+    let t863 = dq1
+        * (-0.5 * t509 - 0.5 * t512 - 0.5 * t513 - 0.5 * t514 - 0.5 * t515 - 0.5 * t516)
+        + dq2 * t859 + dq3 * t860 + dq4 * t861 + dq5 * t862;
+    let t864 = 0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
+        - 0.5 * t713 + 0.5 * t733;
+    let t865 = 0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
+        - 0.5 * t720 + 0.5 * t734;
+    let t866 = 0.5 * t326 - 0.5 * t325 - 0.5 * t588 + 0.5 * t589 - 0.5 * t728
+        + 0.5 * t729 - 0.5 * t730 + 0.5 * t731 + 0.5 * t732 + 0.5 * t735;
+    let t867 = dq1 * t859
         + dq2
             * (0.5 * t702 - 0.5 * t700 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704
-                + 0.5 * t705) + dq3 * t871 + dq4 * t872 + dq5 * t873;
-    let t875 = 0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
-        - 0.5 * t747 + 0.5 * t752;
-    let t876 = 0.5 * t583 - 0.5 * t584 + 0.5 * t585 - 0.5 * t729 + 0.5 * t730
-        - 0.5 * t731 + 0.5 * t732 + 0.5 * t733 - 0.5 * t751 + 0.5 * t753;
-    let t877 = dq1 * t867 + dq2 * t871
+                + 0.5 * t705) + dq3 * t864 + dq4 * t865 + dq5 * t866;
+    let t868 = 0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
+        - 0.5 * t746 + 0.5 * t751;
+    let t869 = 0.5 * t326 - 0.5 * t325 - 0.5 * t588 + 0.5 * t589 + 0.5 * t729
+        - 0.5 * t730 + 0.5 * t731 + 0.5 * t732 - 0.5 * t750 + 0.5 * t752;
+    let t870 = dq1 * t860 + dq2 * t864
         + dq3
             * (0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
-                - 0.5 * t743) + dq4 * t875 + dq5 * t876;
-    let t878 = 0.5 * t583 - 0.5 * t584 + 0.5 * t585 - 0.5 * t729 + 0.5 * t730
-        - 0.5 * t731 + 0.5 * t732 + 0.5 * t733 - 0.5 * t757 + 0.5 * t758 - 0.5 * t759
-        + 0.5 * t760 - 0.5 * t761 + 0.5 * t762 + 0.5 * t763;
-    let t879 = dq1 * t868 + dq2 * t872 + dq3 * t875
+                - 0.5 * t742) + dq4 * t868 + dq5 * t869;
+    let t871 = 0.5 * t326 - 0.5 * t325 - 0.5 * t588 + 0.5 * t589 + 0.5 * t729
+        - 0.5 * t730 + 0.5 * t731 + 0.5 * t732 - 0.5 * t756 + 0.5 * t757 - 0.5 * t758
+        + 0.5 * t759 - 0.5 * t760 + 0.5 * t761 + 0.5 * t762;
+    let t872 = dq1 * t861 + dq2 * t865 + dq3 * t868
         + dq4
             * (0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
-                - 0.5 * t756) + dq5 * t878;
-    let t880 = dq1 * t869 + dq2 * t873 + dq3 * t876 + dq4 * t878
-        + dq5 * (t765 - t764 + t766 - t767 - t768 + t769 - t770 + t771);
-    let t881 = p.i1zz + p.m1 * (p.c1y * p.c1y + p.c1x * p.c1x)
+                - 0.5 * t755) + dq5 * t871;
+    let t873 = dq1 * t862 + dq2 * t866 + dq3 * t869 + dq4 * t871
+        + dq5 * (-0.5 * t763 - 0.5 * t764);
+    let t874 = p.i1zz + p.m1 * (p.c1y * p.c1y + p.c1x * p.c1x)
         + p.m2 * (p.c2y * p.c2y * t0 * t0 + t133 * t133 + p.c2y * p.c2y * t1 * t1)
         - t1 * t135 + t0 * t137 + p.m3 * (t138 * t138 + t139 * t139 + t142 * t142)
         + t14 * t145 + t12 * t149 + p.m4 * (t154 * t154 + t155 * t155 + t160 * t160)
@@ -6011,626 +5910,512 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         + t66 * t215 + t67 * t216 + t22 * t220
         + p.m6 * (t242 * t242 + t244 * t244 + t245 * t245) + t66 * t289 + t126 * t291
         + t127 * t292;
-    let t882 = 1.0 / t881;
-    let t883 = p.i2yy + p.i3yy + p.i4yy + p.m2 * (p.c2z * p.c2z + p.c2x * p.c2x)
+    let t875 = 1.0 / t874;
+    let t876 = (p.i2yz * t0 - p.i2xy * t1
+        + p.m2 * (p.c2x * p.c2y * t1 - p.c2y * p.c2z * t0) + t146 + t147
+        + p.m3 * (t138 * t143 + t142 * t144) + t178 + t179
+        + p.m4 * (t154 * t171 + t160 * t172)
+        + p.m5 * (t187 * t203 + t188 * t207 + t189 * t209) + t228 + t229 + t230
+        + p.m6 * (t242 * t252 + t244 * t254 + t245 * t256) + t308 + t309 + t310) * t875;
+    let t877 = (t146 + t147 + p.m3 * (p.c3z * t138 - p.c3x * t142) + t178 + t179
+        + p.m4 * (t154 * t175 + t160 * t176) + t228 + t229 + t230
+        + p.m5 * (t187 * t210 + t188 * t211 + t189 * t212) + t308 + t309 + t310
+        + p.m6 * (t242 * t259 + t244 * t268 + t245 * t277)) * t875;
+    let t878 = (t178 + t179 + p.m4 * (p.c4z * t154 - p.c4x * t160) + t228 + t229 + t230
+        + p.m5 * (p.c5z * t6 * t187 - p.c5z * t7 * t188 + t189 * t213) + t308 + t309
+        + t310 + p.m6 * (t242 * t278 + t244 * t279 + t245 * t280)) * t875;
+    let t879 = (t217 + t218 + t219 + p.m5 * p.c5x * t188
+        + p.m6 * (t242 * t281 + t244 * t284 + t245 * t285) + t66 * t303 + t126 * t305
+        + t127 * t307) * t875;
+    let t880 = (t286 + t287 + t288 + p.m6 * (p.c6y * t245 - p.c6z * t244)) * t875;
+    let t881 = p.i2yy + p.i3yy + p.i4yy + p.m2 * (p.c2z * p.c2z + p.c2x * p.c2x)
         + p.m3 * (t143 * t143 + t144 * t144) + p.m4 * (t171 * t171 + t172 * t172)
         + p.m5 * (t203 * t203 + t207 * t207 + t209 * t209) + t231 + t232
         + p.m6 * (t252 * t252 + t254 * t254 + t256 * t256) + t311 + t312 - t313
-        - t317 * t317 * t881 * t882 * t882;
-    let t884 = 1.0 / t883;
-    let t885 = p.i3yy + p.i4yy + p.m3 * (p.c3z * t143 - p.c3x * t144)
-        + p.m4 * (t171 * t175 + t172 * t176) + t231 + t232
-        + p.m5 * (t203 * t210 + t207 * t211 + t209 * t212) + t311 + t312 - t313
-        + p.m6 * (t252 * t259 + t254 * t268 + t256 * t277)
-        - t317 * t318 * t881 * t882 * t882;
-    let t886 = p.i4yy + p.m4 * (p.c4z * t171 - p.c4x * t172) + t231 + t232
-        + p.m5 * (p.c5z * t6 * t203 - p.c5z * t7 * t207 + t209 * t213) + t311 + t312
-        - t313 + p.m6 * (t252 * t278 + t254 * t279 + t256 * t280)
-        - t317 * t319 * t881 * t882 * t882;
-    let t887 = t225 + t226 + p.m5 * p.c5x * t207
-        + p.m6 * (t252 * t281 + t254 * t284 + t256 * t285) + t314 + t315 - t316
-        - t317 * t320 * t881 * t882 * t882;
-    let t888 = t293 + t294 - t295 + p.m6 * (p.c6y * t256 - p.c6z * t254)
-        - t317 * t321 * t881 * t882 * t882;
-    let t889 = p.i3yy + p.i4yy + p.m3 * (p.c3z * p.c3z + p.c3x * p.c3x)
+        - t874 * t876 * t876;
+    let t882 = 1.0 / t881;
+    let t883 = t882
+        * (p.i3yy + p.i4yy + p.m3 * (p.c3z * t143 - p.c3x * t144)
+            + p.m4 * (t171 * t175 + t172 * t176) + t231 + t232
+            + p.m5 * (t203 * t210 + t207 * t211 + t209 * t212) + t311 + t312 - t313
+            + p.m6 * (t252 * t259 + t254 * t268 + t256 * t277) - t874 * t876 * t877);
+    let t884 = t882
+        * (p.i4yy + p.m4 * (p.c4z * t171 - p.c4x * t172) + t231 + t232
+            + p.m5 * (p.c5z * t6 * t203 - p.c5z * t7 * t207 + t209 * t213) + t311 + t312
+            - t313 + p.m6 * (t252 * t278 + t254 * t279 + t256 * t280)
+            - t874 * t876 * t878);
+    let t885 = t882
+        * (t225 + t226 + p.m5 * p.c5x * t207
+            + p.m6 * (t252 * t281 + t254 * t284 + t256 * t285) + t314 + t315 - t316
+            - t874 * t876 * t879);
+    let t886 = t882
+        * (t293 + t294 - t295 + p.m6 * (p.c6y * t256 - p.c6z * t254)
+            - t874 * t876 * t880);
+    let t887 = p.i3yy + p.i4yy + p.m3 * (p.c3z * p.c3z + p.c3x * p.c3x)
         + p.m4 * (t175 * t175 + t176 * t176) + t231 + t232
         + p.m5 * (t210 * t210 + t211 * t211 + t212 * t212) + t311 + t312 - t313
-        + p.m6 * (t259 * t259 + t268 * t268 + t277 * t277)
-        - t318 * t318 * t881 * t882 * t882 - t883 * t884 * t884 * t885 * t885;
-    let t890 = 1.0 / t889;
-    let t891 = p.i4yy + p.m4 * (p.c4z * t175 - p.c4x * t176) + t231 + t232
-        + p.m5 * (p.c5z * t6 * t210 - p.c5z * t7 * t211 + t212 * t213) + t311 + t312
-        - t313 + p.m6 * (t259 * t278 + t268 * t279 + t277 * t280)
-        - t318 * t319 * t881 * t882 * t882 - t883 * t884 * t884 * t885 * t886;
-    let t892 = t225 + t226 + p.m5 * p.c5x * t211 + t314 + t315 - t316
-        + p.m6 * (t259 * t281 + t268 * t284 + t277 * t285)
-        - t318 * t320 * t881 * t882 * t882 - t883 * t884 * t884 * t885 * t887;
-    let t893 = t293 + t294 - t295 + p.m6 * (p.c6y * t277 - p.c6z * t268)
-        - t318 * t321 * t881 * t882 * t882 - t883 * t884 * t884 * t885 * t888;
-    let t894 = p.i4yy + p.m4 * (p.c4z * p.c4z + p.c4x * p.c4x) + t231 + t232
+        + p.m6 * (t259 * t259 + t268 * t268 + t277 * t277) - t874 * t877 * t877
+        - t881 * t883 * t883;
+    let t888 = 1.0 / t887;
+    let t889 = t888
+        * (p.i4yy + p.m4 * (p.c4z * t175 - p.c4x * t176) + t231 + t232
+            + p.m5 * (p.c5z * t6 * t210 - p.c5z * t7 * t211 + t212 * t213) + t311 + t312
+            - t313 + p.m6 * (t259 * t278 + t268 * t279 + t277 * t280)
+            - t874 * t877 * t878 - t881 * t883 * t884);
+    let t890 = t888
+        * (t225 + t226 + p.m5 * p.c5x * t211 + t314 + t315 - t316
+            + p.m6 * (t259 * t281 + t268 * t284 + t277 * t285) - t874 * t877 * t879
+            - t881 * t883 * t885);
+    let t891 = t888
+        * (t293 + t294 - t295 + p.m6 * (p.c6y * t277 - p.c6z * t268) - t874 * t877 * t880
+            - t881 * t883 * t886);
+    let t892 = p.i4yy + p.m4 * (p.c4z * p.c4z + p.c4x * p.c4x) + t231 + t232
         + p.m5 * (p.c5z * p.c5z * t6 * t6 + p.c5z * p.c5z * t7 * t7 + t213 * t213) + t311
         + t312 - t313 + p.m6 * (t278 * t278 + t279 * t279 + t280 * t280)
-        - t319 * t319 * t881 * t882 * t882 - t883 * t884 * t884 * t886 * t886
-        - t889 * t890 * t890 * t891 * t891;
-    let t895 = 1.0 / t894;
-    let t896 = t225 + t226 - p.m5 * p.c5x * p.c5z * t7 + t314 + t315 - t316
-        + p.m6 * (t278 * t281 + t279 * t284 + t280 * t285)
-        - t319 * t320 * t881 * t882 * t882 - t883 * t884 * t884 * t886 * t887
-        - t889 * t890 * t890 * t891 * t892;
-    let t897 = t293 + t294 - t295 - p.o5x * p.m6 * p.c6y * t8 + p.o5x * p.m6 * p.c6z * t9
-        - p.o6x * p.m6 * p.c6y * t6 * t8 + p.o6x * p.m6 * p.c6z * t6 * t9
-        - p.m6 * p.c6x * p.c6y * t6 * t8 + p.m6 * p.c6x * p.c6z * t6 * t9
-        + p.m6 * p.c6y * p.c6y * t7 + p.m6 * p.c6z * p.c6z * t7
-        - t319 * t321 * t881 * t882 * t882 - t883 * t884 * t884 * t886 * t888
-        - t889 * t890 * t890 * t891 * t893;
-    let t898 = p.i5zz + p.i6zz + p.m5 * p.c5x * p.c5x + 2.0 * p.o6x * p.m6 * p.c6x
-        + p.o6x * p.o6x * p.m6 + p.m6 * p.c6x * p.c6x
-        - 2.0 * p.m6 * p.c6y * p.c6z * t8 * t9 + t322 - p.m6 * p.c6y * p.c6y * t9 * t9
-        + p.m6 * p.c6z * p.c6z * t9 * t9 + p.i6yy * t9 * t9 + 2.0 * p.i6yz * t8 * t9
-        - p.i6zz * t9 * t9 - t320 * t320 * t881 * t882 * t882
-        - t883 * t884 * t884 * t887 * t887 - t889 * t890 * t890 * t892 * t892
-        - t894 * t895 * t895 * t896 * t896;
-    let t899 = 1.0 / t898;
-    let t900 = t301 + t302 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
-        - p.m6 * p.c6x * p.c6y * t9 - p.m6 * p.c6x * p.c6z * t8
-        - t320 * t321 * t881 * t882 * t882 - t883 * t884 * t884 * t887 * t888
-        - t889 * t890 * t890 * t892 * t893 - t894 * t895 * t895 * t896 * t897;
-    let t901 = 1.0
-        / (p.i6xx + t322 + p.m6 * p.c6z * p.c6z - t321 * t321 * t881 * t882 * t882
-            - t883 * t884 * t884 * t888 * t888 - t889 * t890 * t890 * t893 * t893
-            - t894 * t895 * t895 * t897 * t897 - t898 * t899 * t899 * t900 * t900);
-    let t902 = -t317 * t882;
-    let t903 = -t318 * t882 - t884 * t885 * t902;
-    let t904 = -t884 * t885;
-    let t905 = -t319 * t882 - t884 * t886 * t902 - t890 * t891 * t903;
-    let t906 = -t884 * t886 - t890 * t891 * t904;
-    let t907 = -t890 * t891;
-    let t908 = -t320 * t882 - t884 * t887 * t902 - t890 * t892 * t903
-        - t895 * t896 * t905;
-    let t909 = -t884 * t887 - t890 * t892 * t904 - t895 * t896 * t906;
-    let t910 = -t890 * t892 - t895 * t896 * t907;
-    let t911 = -t895 * t896;
-    let t912 = -t321 * t882 - t884 * t888 * t902 - t890 * t893 * t903
-        - t895 * t897 * t905 - t899 * t900 * t908;
-    let t913 = -t884 * t888 - t890 * t893 * t904 - t895 * t897 * t906
-        - t899 * t900 * t909;
-    let t914 = -t890 * t893 - t895 * t897 * t907 - t899 * t900 * t910;
-    let t915 = -t895 * t897 - t899 * t900 * t911;
-    let t916 = -t899 * t900;
-    let t917 = t882 + t884 * t902 * t902 + t890 * t903 * t903 + t895 * t905 * t905
-        + t899 * t908 * t908 + t901 * t912 * t912;
-    let t918 = t884 * t902 + t890 * t903 * t904 + t895 * t905 * t906 + t899 * t908 * t909
-        + t901 * t912 * t913;
-    let t919 = t890 * t903 + t895 * t905 * t907 + t899 * t908 * t910
-        + t901 * t912 * t914;
-    let t920 = t895 * t905 + t899 * t908 * t911 + t901 * t912 * t915;
-    let t921 = t899 * t908 + t901 * t912 * t916;
-    let t922 = t901 * t912;
-    let t923 = t884 + t890 * t904 * t904 + t895 * t906 * t906 + t899 * t909 * t909
-        + t901 * t913 * t913;
-    let t924 = t890 * t904 + t895 * t906 * t907 + t899 * t909 * t910
-        + t901 * t913 * t914;
-    let t925 = t895 * t906 + t899 * t909 * t911 + t901 * t913 * t915;
-    let t926 = t899 * t909 + t901 * t913 * t916;
-    let t927 = t901 * t913;
-    let t928 = t890 + t895 * t907 * t907 + t899 * t910 * t910 + t901 * t914 * t914;
-    let t929 = t895 * t907 + t899 * t910 * t911 + t901 * t914 * t915;
-    let t930 = t899 * t910 + t901 * t914 * t916;
-    let t931 = t901 * t914;
-    let t932 = t895 + t899 * t911 * t911 + t901 * t915 * t915;
-    let t933 = t899 * t911 + t901 * t915 * t916;
-    let t934 = t901 * t915;
-    let t935 = t899 + t901 * t916 * t916;
-    let t936 = t901 * t916;
-    let t937 = 1.0 / p.r_weight[0];
-    let t938 = 1.0 / p.r_weight[1];
-    let t939 = 1.0 / p.r_weight[2];
-    let t940 = 1.0 / p.r_weight[3];
-    let t941 = 1.0 / p.r_weight[4];
-    let t942 = 1.0 / p.r_weight[5];
-    let t943 = -t777 * t917 - t797 * t918 - t817 * t919 - t836 * t920 - t854 * t921
-        - t870 * t922;
-    let t944 = -t782 * t917 - t802 * t918 - t821 * t919 - t840 * t920 - t858 * t921
-        - t874 * t922;
-    let t945 = -t786 * t917 - t806 * t918 - t825 * t919 - t843 * t920 - t861 * t921
-        - t877 * t922;
-    let t946 = -t789 * t917 - t809 * t918 - t828 * t919 - t846 * t920 - t863 * t921
-        - t879 * t922;
-    let t947 = -t791 * t917 - t811 * t918 - t830 * t919 - t848 * t920 - dq6 * t864 * t921
-        - t880 * t922;
-    let t948 = -t792 * t917 - t812 * t918 - t831 * t919 - t849 * t920 - t865 * t921;
-    let t949 = -t777 * t918 - t797 * t923 - t817 * t924 - t836 * t925 - t854 * t926
-        - t870 * t927;
-    let t950 = -t782 * t918 - t802 * t923 - t821 * t924 - t840 * t925 - t858 * t926
-        - t874 * t927;
-    let t951 = -t786 * t918 - t806 * t923 - t825 * t924 - t843 * t925 - t861 * t926
-        - t877 * t927;
-    let t952 = -t789 * t918 - t809 * t923 - t828 * t924 - t846 * t925 - t863 * t926
-        - t879 * t927;
-    let t953 = -t791 * t918 - t811 * t923 - t830 * t924 - t848 * t925 - dq6 * t864 * t926
-        - t880 * t927;
-    let t954 = -t792 * t918 - t812 * t923 - t831 * t924 - t849 * t925 - t865 * t926;
-    let t955 = -t777 * t919 - t797 * t924 - t817 * t928 - t836 * t929 - t854 * t930
-        - t870 * t931;
-    let t956 = -t782 * t919 - t802 * t924 - t821 * t928 - t840 * t929 - t858 * t930
-        - t874 * t931;
-    let t957 = -t786 * t919 - t806 * t924 - t825 * t928 - t843 * t929 - t861 * t930
-        - t877 * t931;
-    let t958 = -t789 * t919 - t809 * t924 - t828 * t928 - t846 * t929 - t863 * t930
-        - t879 * t931;
-    let t959 = -t791 * t919 - t811 * t924 - t830 * t928 - t848 * t929 - dq6 * t864 * t930
-        - t880 * t931;
-    let t960 = -t792 * t919 - t812 * t924 - t831 * t928 - t849 * t929 - t865 * t930;
-    let t961 = -t777 * t920 - t797 * t925 - t817 * t929 - t836 * t932 - t854 * t933
-        - t870 * t934;
-    let t962 = -t782 * t920 - t802 * t925 - t821 * t929 - t840 * t932 - t858 * t933
-        - t874 * t934;
-    let t963 = -t786 * t920 - t806 * t925 - t825 * t929 - t843 * t932 - t861 * t933
-        - t877 * t934;
-    let t964 = -t789 * t920 - t809 * t925 - t828 * t929 - t846 * t932 - t863 * t933
-        - t879 * t934;
-    let t965 = -t791 * t920 - t811 * t925 - t830 * t929 - t848 * t932 - dq6 * t864 * t933
-        - t880 * t934;
-    let t966 = -t792 * t920 - t812 * t925 - t831 * t929 - t849 * t932 - t865 * t933;
-    let t967 = -t777 * t921 - t797 * t926 - t817 * t930 - t836 * t933 - t854 * t935
-        - t870 * t936;
-    let t968 = -t782 * t921 - t802 * t926 - t821 * t930 - t840 * t933 - t858 * t935
-        - t874 * t936;
-    let t969 = -t786 * t921 - t806 * t926 - t825 * t930 - t843 * t933 - t861 * t935
-        - t877 * t936;
-    let t970 = -t789 * t921 - t809 * t926 - t828 * t930 - t846 * t933 - t863 * t935
-        - t879 * t936;
-    let t971 = -t791 * t921 - t811 * t926 - t830 * t930 - t848 * t933 - dq6 * t864 * t935
-        - t880 * t936;
-    let t972 = -t792 * t921 - t812 * t926 - t831 * t930 - t849 * t933 - t865 * t935;
-    let t973 = -t777 * t922 - t797 * t927 - t817 * t931 - t836 * t934 - t854 * t936
-        - t870 * t901;
-    let t974 = -t782 * t922 - t802 * t927 - t821 * t931 - t840 * t934 - t858 * t936
-        - t874 * t901;
-    let t975 = -t786 * t922 - t806 * t927 - t825 * t931 - t843 * t934 - t861 * t936
-        - t877 * t901;
-    let t976 = -t789 * t922 - t809 * t927 - t828 * t931 - t846 * t934 - t863 * t936
-        - t879 * t901;
-    let t977 = -t791 * t922 - t811 * t927 - t830 * t931 - t848 * t934 - dq6 * t864 * t936
-        - t880 * t901;
-    let t978 = -t792 * t922 - t812 * t927 - t831 * t931 - t849 * t934 - t865 * t936;
-    let t979 = t917 * t917 * t937 + t918 * t918 * t938 + t919 * t919 * t939
-        + t920 * t920 * t940 + t921 * t921 * t941 + t922 * t922 * t942;
-    let t980 = t917 * t918 * t937 + t918 * t923 * t938 + t919 * t924 * t939
-        + t920 * t925 * t940 + t921 * t926 * t941 + t922 * t927 * t942;
-    let t981 = t917 * t919 * t937 + t918 * t924 * t938 + t919 * t928 * t939
-        + t920 * t929 * t940 + t921 * t930 * t941 + t922 * t931 * t942;
-    let t982 = t917 * t920 * t937 + t918 * t925 * t938 + t919 * t929 * t939
-        + t920 * t932 * t940 + t921 * t933 * t941 + t922 * t934 * t942;
-    let t983 = t917 * t921 * t937 + t918 * t926 * t938 + t919 * t930 * t939
-        + t920 * t933 * t940 + t921 * t935 * t941 + t922 * t936 * t942;
-    let t984 = t917 * t922 * t937 + t918 * t927 * t938 + t919 * t931 * t939
-        + t920 * t934 * t940 + t921 * t936 * t941 + t901 * t922 * t942;
-    let t985 = t918 * t918 * t937 + t923 * t923 * t938 + t924 * t924 * t939
-        + t925 * t925 * t940 + t926 * t926 * t941 + t927 * t927 * t942;
-    let t986 = t918 * t919 * t937 + t923 * t924 * t938 + t924 * t928 * t939
-        + t925 * t929 * t940 + t926 * t930 * t941 + t927 * t931 * t942;
-    let t987 = t918 * t920 * t937 + t923 * t925 * t938 + t924 * t929 * t939
-        + t925 * t932 * t940 + t926 * t933 * t941 + t927 * t934 * t942;
-    let t988 = t918 * t921 * t937 + t923 * t926 * t938 + t924 * t930 * t939
-        + t925 * t933 * t940 + t926 * t935 * t941 + t927 * t936 * t942;
-    let t989 = t918 * t922 * t937 + t923 * t927 * t938 + t924 * t931 * t939
-        + t925 * t934 * t940 + t926 * t936 * t941 + t901 * t927 * t942;
-    let t990 = t919 * t919 * t937 + t924 * t924 * t938 + t928 * t928 * t939
-        + t929 * t929 * t940 + t930 * t930 * t941 + t931 * t931 * t942;
-    let t991 = t919 * t920 * t937 + t924 * t925 * t938 + t928 * t929 * t939
-        + t929 * t932 * t940 + t930 * t933 * t941 + t931 * t934 * t942;
-    let t992 = t919 * t921 * t937 + t924 * t926 * t938 + t928 * t930 * t939
-        + t929 * t933 * t940 + t930 * t935 * t941 + t931 * t936 * t942;
-    let t993 = t919 * t922 * t937 + t924 * t927 * t938 + t928 * t931 * t939
-        + t929 * t934 * t940 + t930 * t936 * t941 + t901 * t931 * t942;
-    let t994 = t920 * t920 * t937 + t925 * t925 * t938 + t929 * t929 * t939
-        + t932 * t932 * t940 + t933 * t933 * t941 + t934 * t934 * t942;
-    let t995 = t920 * t921 * t937 + t925 * t926 * t938 + t929 * t930 * t939
-        + t932 * t933 * t940 + t933 * t935 * t941 + t934 * t936 * t942;
-    let t996 = t920 * t922 * t937 + t925 * t927 * t938 + t929 * t931 * t939
-        + t932 * t934 * t940 + t933 * t936 * t941 + t901 * t934 * t942;
-    let t997 = t921 * t921 * t937 + t926 * t926 * t938 + t930 * t930 * t939
-        + t933 * t933 * t940 + t935 * t935 * t941 + t936 * t936 * t942;
-    let t998 = t921 * t922 * t937 + t926 * t927 * t938 + t930 * t931 * t939
-        + t933 * t934 * t940 + t935 * t936 * t941 + t901 * t936 * t942;
-    let t999 = t922 * t922 * t937 + t927 * t927 * t938 + t931 * t931 * t939
-        + t934 * t934 * t940 + t936 * t936 * t941 + t901 * t901 * t942;
-    let t1000 = s2_7 * t979 + s2_8 * t980 + s2_9 * t981 + s2_10 * t982 + s2_11 * t983
-        + s2_12 * t984;
-    let t1001 = s2_7 * t980 + s2_8 * t985 + s2_9 * t986 + s2_10 * t987 + s2_11 * t988
-        + s2_12 * t989;
-    let t1002 = s2_7 * t981 + s2_8 * t986 + s2_9 * t990 + s2_10 * t991 + s2_11 * t992
-        + s2_12 * t993;
-    let t1003 = s2_7 * t982 + s2_8 * t987 + s2_9 * t991 + s2_10 * t994 + s2_11 * t995
-        + s2_12 * t996;
-    let t1004 = s2_7 * t983 + s2_8 * t988 + s2_9 * t992 + s2_10 * t995 + s2_11 * t997
-        + s2_12 * t998;
-    let t1005 = s2_7 * t984 + s2_8 * t989 + s2_9 * t993 + s2_10 * t996 + s2_11 * t998
-        + s2_12 * t999;
-    let t1006 = s3_7 * t979 + s3_8 * t980 + s3_9 * t981 + s3_10 * t982 + s3_11 * t983
-        + s3_12 * t984;
-    let t1007 = s3_7 * t980 + s3_8 * t985 + s3_9 * t986 + s3_10 * t987 + s3_11 * t988
-        + s3_12 * t989;
-    let t1008 = s3_7 * t981 + s3_8 * t986 + s3_9 * t990 + s3_10 * t991 + s3_11 * t992
-        + s3_12 * t993;
-    let t1009 = s3_7 * t982 + s3_8 * t987 + s3_9 * t991 + s3_10 * t994 + s3_11 * t995
-        + s3_12 * t996;
-    let t1010 = s3_7 * t983 + s3_8 * t988 + s3_9 * t992 + s3_10 * t995 + s3_11 * t997
-        + s3_12 * t998;
-    let t1011 = s3_7 * t984 + s3_8 * t989 + s3_9 * t993 + s3_10 * t996 + s3_11 * t998
-        + s3_12 * t999;
-    let t1012 = s4_7 * t979 + s4_8 * t980 + s4_9 * t981 + s4_10 * t982 + s4_11 * t983
-        + s4_12 * t984;
-    let t1013 = s4_7 * t980 + s4_8 * t985 + s4_9 * t986 + s4_10 * t987 + s4_11 * t988
-        + s4_12 * t989;
-    let t1014 = s4_7 * t981 + s4_8 * t986 + s4_9 * t990 + s4_10 * t991 + s4_11 * t992
-        + s4_12 * t993;
-    let t1015 = s4_7 * t982 + s4_8 * t987 + s4_9 * t991 + s4_10 * t994 + s4_11 * t995
-        + s4_12 * t996;
-    let t1016 = s4_7 * t983 + s4_8 * t988 + s4_9 * t992 + s4_10 * t995 + s4_11 * t997
-        + s4_12 * t998;
-    let t1017 = s4_7 * t984 + s4_8 * t989 + s4_9 * t993 + s4_10 * t996 + s4_11 * t998
-        + s4_12 * t999;
-    let t1018 = s5_7 * t979 + s5_8 * t980 + s5_9 * t981 + s5_10 * t982 + s5_11 * t983
-        + s5_12 * t984;
-    let t1019 = s5_7 * t980 + s5_8 * t985 + s5_9 * t986 + s5_10 * t987 + s5_11 * t988
-        + s5_12 * t989;
-    let t1020 = s5_7 * t981 + s5_8 * t986 + s5_9 * t990 + s5_10 * t991 + s5_11 * t992
-        + s5_12 * t993;
-    let t1021 = s5_7 * t982 + s5_8 * t987 + s5_9 * t991 + s5_10 * t994 + s5_11 * t995
-        + s5_12 * t996;
-    let t1022 = s5_7 * t983 + s5_8 * t988 + s5_9 * t992 + s5_10 * t995 + s5_11 * t997
-        + s5_12 * t998;
-    let t1023 = s5_7 * t984 + s5_8 * t989 + s5_9 * t993 + s5_10 * t996 + s5_11 * t998
-        + s5_12 * t999;
-    let t1024 = s6_7 * t979 + s6_8 * t980 + s6_9 * t981 + s6_10 * t982 + s6_11 * t983
-        + s6_12 * t984;
-    let t1025 = s6_7 * t980 + s6_8 * t985 + s6_9 * t986 + s6_10 * t987 + s6_11 * t988
-        + s6_12 * t989;
-    let t1026 = s6_7 * t981 + s6_8 * t986 + s6_9 * t990 + s6_10 * t991 + s6_11 * t992
-        + s6_12 * t993;
-    let t1027 = s6_7 * t982 + s6_8 * t987 + s6_9 * t991 + s6_10 * t994 + s6_11 * t995
-        + s6_12 * t996;
-    let t1028 = s6_7 * t983 + s6_8 * t988 + s6_9 * t992 + s6_10 * t995 + s6_11 * t997
-        + s6_12 * t998;
-    let t1029 = s6_7 * t984 + s6_8 * t989 + s6_9 * t993 + s6_10 * t996 + s6_11 * t998
-        + s6_12 * t999;
-    let t1030 = s7_8 * t980;
-    let t1031 = s7_9 * t981;
-    let t1032 = s7_10 * t982;
-    let t1033 = s7_11 * t983;
-    let t1034 = s7_12 * t984;
-    let t1035 = s7_7 * t979 + t1030 + t1031 + t1032 + t1033 + t1034;
-    let t1036 = s7_7 * t980 + s7_8 * t985 + s7_9 * t986 + s7_10 * t987 + s7_11 * t988
-        + s7_12 * t989;
-    let t1037 = s7_7 * t981 + s7_8 * t986 + s7_9 * t990 + s7_10 * t991 + s7_11 * t992
-        + s7_12 * t993;
-    let t1038 = s7_7 * t982 + s7_8 * t987 + s7_9 * t991 + s7_10 * t994 + s7_11 * t995
-        + s7_12 * t996;
-    let t1039 = s7_7 * t983 + s7_8 * t988 + s7_9 * t992 + s7_10 * t995 + s7_11 * t997
-        + s7_12 * t998;
-    let t1040 = s7_7 * t984 + s7_8 * t989 + s7_9 * t993 + s7_10 * t996 + s7_11 * t998
-        + s7_12 * t999;
-    let t1041 = s7_8 * t979 + s8_8 * t980 + s8_9 * t981 + s8_10 * t982 + s8_11 * t983
-        + s8_12 * t984;
-    let t1042 = s8_9 * t986;
-    let t1043 = s8_10 * t987;
-    let t1044 = s8_11 * t988;
-    let t1045 = s8_12 * t989;
-    let t1046 = t1030 + s8_8 * t985 + t1042 + t1043 + t1044 + t1045;
-    let t1047 = s7_8 * t981 + s8_8 * t986 + s8_9 * t990 + s8_10 * t991 + s8_11 * t992
-        + s8_12 * t993;
-    let t1048 = s7_8 * t982 + s8_8 * t987 + s8_9 * t991 + s8_10 * t994 + s8_11 * t995
-        + s8_12 * t996;
-    let t1049 = s7_8 * t983 + s8_8 * t988 + s8_9 * t992 + s8_10 * t995 + s8_11 * t997
-        + s8_12 * t998;
-    let t1050 = s7_8 * t984 + s8_8 * t989 + s8_9 * t993 + s8_10 * t996 + s8_11 * t998
-        + s8_12 * t999;
-    let t1051 = s7_9 * t979 + s8_9 * t980 + s9_9 * t981 + s9_10 * t982 + s9_11 * t983
-        + s9_12 * t984;
-    let t1052 = s7_9 * t980 + s8_9 * t985 + s9_9 * t986 + s9_10 * t987 + s9_11 * t988
-        + s9_12 * t989;
-    let t1053 = s9_10 * t991;
-    let t1054 = s9_11 * t992;
-    let t1055 = s9_12 * t993;
-    let t1056 = t1031 + t1042 + s9_9 * t990 + t1053 + t1054 + t1055;
-    let t1057 = s7_9 * t982 + s8_9 * t987 + s9_9 * t991 + s9_10 * t994 + s9_11 * t995
-        + s9_12 * t996;
-    let t1058 = s7_9 * t983 + s8_9 * t988 + s9_9 * t992 + s9_10 * t995 + s9_11 * t997
-        + s9_12 * t998;
-    let t1059 = s7_9 * t984 + s8_9 * t989 + s9_9 * t993 + s9_10 * t996 + s9_11 * t998
-        + s9_12 * t999;
-    let t1060 = s7_10 * t979 + s8_10 * t980 + s9_10 * t981 + s10_10 * t982
-        + s10_11 * t983 + s10_12 * t984;
-    let t1061 = s7_10 * t980 + s8_10 * t985 + s9_10 * t986 + s10_10 * t987
-        + s10_11 * t988 + s10_12 * t989;
-    let t1062 = s7_10 * t981 + s8_10 * t986 + s9_10 * t990 + s10_10 * t991
-        + s10_11 * t992 + s10_12 * t993;
-    let t1063 = s10_11 * t995;
-    let t1064 = s10_12 * t996;
-    let t1065 = t1032 + t1043 + t1053 + s10_10 * t994 + t1063 + t1064;
-    let t1066 = s7_10 * t983 + s8_10 * t988 + s9_10 * t992 + s10_10 * t995
-        + s10_11 * t997 + s10_12 * t998;
-    let t1067 = s7_10 * t984 + s8_10 * t989 + s9_10 * t993 + s10_10 * t996
-        + s10_11 * t998 + s10_12 * t999;
-    let t1068 = s7_11 * t979 + s8_11 * t980 + s9_11 * t981 + s10_11 * t982
-        + s11_11 * t983 + s11_12 * t984;
-    let t1069 = s7_11 * t980 + s8_11 * t985 + s9_11 * t986 + s10_11 * t987
-        + s11_11 * t988 + s11_12 * t989;
-    let t1070 = s7_11 * t981 + s8_11 * t986 + s9_11 * t990 + s10_11 * t991
-        + s11_11 * t992 + s11_12 * t993;
-    let t1071 = s7_11 * t982 + s8_11 * t987 + s9_11 * t991 + s10_11 * t994
-        + s11_11 * t995 + s11_12 * t996;
-    let t1072 = s11_12 * t998;
-    let t1073 = t1033 + t1044 + t1054 + t1063 + s11_11 * t997 + t1072;
-    let t1074 = s7_11 * t984 + s8_11 * t989 + s9_11 * t993 + s10_11 * t996
-        + s11_11 * t998 + s11_12 * t999;
-    let t1075 = s7_12 * t979 + s8_12 * t980 + s9_12 * t981 + s10_12 * t982
-        + s11_12 * t983 + s12_12 * t984;
-    let t1076 = s7_12 * t980 + s8_12 * t985 + s9_12 * t986 + s10_12 * t987
-        + s11_12 * t988 + s12_12 * t989;
-    let t1077 = s7_12 * t981 + s8_12 * t986 + s9_12 * t990 + s10_12 * t991
-        + s11_12 * t992 + s12_12 * t993;
-    let t1078 = s7_12 * t982 + s8_12 * t987 + s9_12 * t991 + s10_12 * t994
-        + s11_12 * t995 + s12_12 * t996;
-    let t1079 = s7_12 * t983 + s8_12 * t988 + s9_12 * t992 + s10_12 * t995
-        + s11_12 * t997 + s12_12 * t998;
-    let t1080 = t1034 + t1045 + t1055 + t1064 + t1072 + s12_12 * t999;
+        - t874 * t878 * t878 - t881 * t884 * t884 - t887 * t889 * t889;
+    let t893 = 1.0 / t892;
+    let t894 = t893
+        * (t225 + t226 - p.m5 * p.c5x * p.c5z * t7 + t314 + t315 - t316
+            + p.m6 * (t278 * t281 + t279 * t284 + t280 * t285) - t874 * t878 * t879
+            - t881 * t884 * t885 - t887 * t889 * t890);
+    let t895 = t893
+        * (t293 + t294 - t295 - p.o5x * p.m6 * p.c6y * t8 + p.o5x * p.m6 * p.c6z * t9
+            - p.o6x * p.m6 * p.c6y * t6 * t8 + p.o6x * p.m6 * p.c6z * t6 * t9
+            - p.m6 * p.c6x * p.c6y * t6 * t8 + p.m6 * p.c6x * p.c6z * t6 * t9
+            + p.m6 * p.c6y * p.c6y * t7 + p.m6 * p.c6z * p.c6z * t7 - t874 * t878 * t880
+            - t881 * t884 * t886 - t887 * t889 * t891);
+    let t896 = p.i5zz + p.i6zz + p.m5 * p.c5x * p.c5x + t9 * t327
+        + p.m6 * (t318 + p.c6x * p.c6x + p.o6x * (p.o6x + 2.0 * p.c6x))
+        - t874 * t879 * t879 - t881 * t885 * t885 - t887 * t890 * t890
+        - t892 * t894 * t894;
+    let t897 = 1.0 / t896;
+    let t898 = t897
+        * (t301 + t302 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
+            - p.m6 * p.c6x * p.c6y * t9 - p.m6 * p.c6x * p.c6z * t8 - t874 * t879 * t880
+            - t881 * t885 * t886 - t887 * t890 * t891 - t892 * t894 * t895);
+    let t899 = 1.0
+        / (p.i6xx + p.m6 * (t317 + t318) - t874 * t880 * t880 - t881 * t886 * t886
+            - t887 * t891 * t891 - t892 * t895 * t895 - t896 * t898 * t898);
+    let t900 = 1.0 / p.r_weight[0];
+    let t901 = 1.0 / p.r_weight[1];
+    let t902 = 1.0 / p.r_weight[2];
+    let t903 = 1.0 / p.r_weight[3];
+    let t904 = 1.0 / p.r_weight[4];
+    let t905 = 1.0 / p.r_weight[5];
+    let t906 = s1_8 - s1_7 * t876;
+    let t907 = s1_9 - s1_7 * t877 - t883 * t906;
+    let t908 = s1_10 - s1_7 * t878 - t884 * t906 - t889 * t907;
+    let t909 = s1_11 - s1_7 * t879 - t885 * t906 - t890 * t907 - t894 * t908;
+    let t910 = t899
+        * (s1_12 - s1_7 * t880 - t886 * t906 - t891 * t907 - t895 * t908 - t898 * t909);
+    let t911 = t897 * t909 - t898 * t910;
+    let t912 = t893 * t908 - t894 * t911 - t895 * t910;
+    let t913 = t888 * t907 - t889 * t912 - t890 * t911 - t891 * t910;
+    let t914 = t882 * t906 - t883 * t913 - t884 * t912 - t885 * t911 - t886 * t910;
+    let t915 = s1_7 * t875 - t876 * t914 - t877 * t913 - t878 * t912 - t879 * t911
+        - t880 * t910;
+    let t916 = s2_8 - s2_7 * t876;
+    let t917 = s2_9 - s2_7 * t877 - t883 * t916;
+    let t918 = s2_10 - s2_7 * t878 - t884 * t916 - t889 * t917;
+    let t919 = s2_11 - s2_7 * t879 - t885 * t916 - t890 * t917 - t894 * t918;
+    let t920 = t899
+        * (s2_12 - s2_7 * t880 - t886 * t916 - t891 * t917 - t895 * t918 - t898 * t919);
+    let t921 = t897 * t919 - t898 * t920;
+    let t922 = t893 * t918 - t894 * t921 - t895 * t920;
+    let t923 = t888 * t917 - t889 * t922 - t890 * t921 - t891 * t920;
+    let t924 = t882 * t916 - t883 * t923 - t884 * t922 - t885 * t921 - t886 * t920;
+    let t925 = s2_7 * t875 - t876 * t924 - t877 * t923 - t878 * t922 - t879 * t921
+        - t880 * t920;
+    let t926 = s3_8 - s3_7 * t876;
+    let t927 = s3_9 - s3_7 * t877 - t883 * t926;
+    let t928 = s3_10 - s3_7 * t878 - t884 * t926 - t889 * t927;
+    let t929 = s3_11 - s3_7 * t879 - t885 * t926 - t890 * t927 - t894 * t928;
+    let t930 = t899
+        * (s3_12 - s3_7 * t880 - t886 * t926 - t891 * t927 - t895 * t928 - t898 * t929);
+    let t931 = t897 * t929 - t898 * t930;
+    let t932 = t893 * t928 - t894 * t931 - t895 * t930;
+    let t933 = t888 * t927 - t889 * t932 - t890 * t931 - t891 * t930;
+    let t934 = t882 * t926 - t883 * t933 - t884 * t932 - t885 * t931 - t886 * t930;
+    let t935 = s3_7 * t875 - t876 * t934 - t877 * t933 - t878 * t932 - t879 * t931
+        - t880 * t930;
+    let t936 = s4_8 - s4_7 * t876;
+    let t937 = s4_9 - s4_7 * t877 - t883 * t936;
+    let t938 = s4_10 - s4_7 * t878 - t884 * t936 - t889 * t937;
+    let t939 = s4_11 - s4_7 * t879 - t885 * t936 - t890 * t937 - t894 * t938;
+    let t940 = t899
+        * (s4_12 - s4_7 * t880 - t886 * t936 - t891 * t937 - t895 * t938 - t898 * t939);
+    let t941 = t897 * t939 - t898 * t940;
+    let t942 = t893 * t938 - t894 * t941 - t895 * t940;
+    let t943 = t888 * t937 - t889 * t942 - t890 * t941 - t891 * t940;
+    let t944 = t882 * t936 - t883 * t943 - t884 * t942 - t885 * t941 - t886 * t940;
+    let t945 = s4_7 * t875 - t876 * t944 - t877 * t943 - t878 * t942 - t879 * t941
+        - t880 * t940;
+    let t946 = s5_8 - s5_7 * t876;
+    let t947 = s5_9 - s5_7 * t877 - t883 * t946;
+    let t948 = s5_10 - s5_7 * t878 - t884 * t946 - t889 * t947;
+    let t949 = s5_11 - s5_7 * t879 - t885 * t946 - t890 * t947 - t894 * t948;
+    let t950 = t899
+        * (s5_12 - s5_7 * t880 - t886 * t946 - t891 * t947 - t895 * t948 - t898 * t949);
+    let t951 = t897 * t949 - t898 * t950;
+    let t952 = t893 * t948 - t894 * t951 - t895 * t950;
+    let t953 = t888 * t947 - t889 * t952 - t890 * t951 - t891 * t950;
+    let t954 = t882 * t946 - t883 * t953 - t884 * t952 - t885 * t951 - t886 * t950;
+    let t955 = s5_7 * t875 - t876 * t954 - t877 * t953 - t878 * t952 - t879 * t951
+        - t880 * t950;
+    let t956 = s6_8 - s6_7 * t876;
+    let t957 = s6_9 - s6_7 * t877 - t883 * t956;
+    let t958 = s6_10 - s6_7 * t878 - t884 * t956 - t889 * t957;
+    let t959 = s6_11 - s6_7 * t879 - t885 * t956 - t890 * t957 - t894 * t958;
+    let t960 = t899
+        * (s6_12 - s6_7 * t880 - t886 * t956 - t891 * t957 - t895 * t958 - t898 * t959);
+    let t961 = t897 * t959 - t898 * t960;
+    let t962 = t893 * t958 - t894 * t961 - t895 * t960;
+    let t963 = t888 * t957 - t889 * t962 - t890 * t961 - t891 * t960;
+    let t964 = t882 * t956 - t883 * t963 - t884 * t962 - t885 * t961 - t886 * t960;
+    let t965 = s6_7 * t875 - t876 * t964 - t877 * t963 - t878 * t962 - t879 * t961
+        - t880 * t960;
+    let t966 = s7_8 - s7_7 * t876;
+    let t967 = s7_9 - s7_7 * t877 - t883 * t966;
+    let t968 = s7_10 - s7_7 * t878 - t884 * t966 - t889 * t967;
+    let t969 = s7_11 - s7_7 * t879 - t885 * t966 - t890 * t967 - t894 * t968;
+    let t970 = t899
+        * (s7_12 - s7_7 * t880 - t886 * t966 - t891 * t967 - t895 * t968 - t898 * t969);
+    let t971 = t897 * t969 - t898 * t970;
+    let t972 = t893 * t968 - t894 * t971 - t895 * t970;
+    let t973 = t888 * t967 - t889 * t972 - t890 * t971 - t891 * t970;
+    let t974 = t882 * t966 - t883 * t973 - t884 * t972 - t885 * t971 - t886 * t970;
+    let t975 = s7_7 * t875 - t876 * t974 - t877 * t973 - t878 * t972 - t879 * t971
+        - t880 * t970;
+    let t976 = s8_8 - s7_8 * t876;
+    let t977 = s8_9 - s7_8 * t877 - t883 * t976;
+    let t978 = s8_10 - s7_8 * t878 - t884 * t976 - t889 * t977;
+    let t979 = s8_11 - s7_8 * t879 - t885 * t976 - t890 * t977 - t894 * t978;
+    let t980 = t899
+        * (s8_12 - s7_8 * t880 - t886 * t976 - t891 * t977 - t895 * t978 - t898 * t979);
+    let t981 = t897 * t979 - t898 * t980;
+    let t982 = t893 * t978 - t894 * t981 - t895 * t980;
+    let t983 = t888 * t977 - t889 * t982 - t890 * t981 - t891 * t980;
+    let t984 = t882 * t976 - t883 * t983 - t884 * t982 - t885 * t981 - t886 * t980;
+    let t985 = s7_8 * t875 - t876 * t984 - t877 * t983 - t878 * t982 - t879 * t981
+        - t880 * t980;
+    let t986 = s8_9 - s7_9 * t876;
+    let t987 = s9_9 - s7_9 * t877 - t883 * t986;
+    let t988 = s9_10 - s7_9 * t878 - t884 * t986 - t889 * t987;
+    let t989 = s9_11 - s7_9 * t879 - t885 * t986 - t890 * t987 - t894 * t988;
+    let t990 = t899
+        * (s9_12 - s7_9 * t880 - t886 * t986 - t891 * t987 - t895 * t988 - t898 * t989);
+    let t991 = t897 * t989 - t898 * t990;
+    let t992 = t893 * t988 - t894 * t991 - t895 * t990;
+    let t993 = t888 * t987 - t889 * t992 - t890 * t991 - t891 * t990;
+    let t994 = t882 * t986 - t883 * t993 - t884 * t992 - t885 * t991 - t886 * t990;
+    let t995 = s7_9 * t875 - t876 * t994 - t877 * t993 - t878 * t992 - t879 * t991
+        - t880 * t990;
+    let t996 = s8_10 - s7_10 * t876;
+    let t997 = s9_10 - s7_10 * t877 - t883 * t996;
+    let t998 = s10_10 - s7_10 * t878 - t884 * t996 - t889 * t997;
+    let t999 = s10_11 - s7_10 * t879 - t885 * t996 - t890 * t997 - t894 * t998;
+    let t1000 = t899
+        * (s10_12 - s7_10 * t880 - t886 * t996 - t891 * t997 - t895 * t998
+            - t898 * t999);
+    let t1001 = t897 * t999 - t898 * t1000;
+    let t1002 = t893 * t998 - t894 * t1001 - t895 * t1000;
+    let t1003 = t888 * t997 - t889 * t1002 - t890 * t1001 - t891 * t1000;
+    let t1004 = t882 * t996 - t883 * t1003 - t884 * t1002 - t885 * t1001 - t886 * t1000;
+    let t1005 = s7_10 * t875 - t876 * t1004 - t877 * t1003 - t878 * t1002 - t879 * t1001
+        - t880 * t1000;
+    let t1006 = s8_11 - s7_11 * t876;
+    let t1007 = s9_11 - s7_11 * t877 - t883 * t1006;
+    let t1008 = s10_11 - s7_11 * t878 - t884 * t1006 - t889 * t1007;
+    let t1009 = s11_11 - s7_11 * t879 - t885 * t1006 - t890 * t1007 - t894 * t1008;
+    let t1010 = t899
+        * (s11_12 - s7_11 * t880 - t886 * t1006 - t891 * t1007 - t895 * t1008
+            - t898 * t1009);
+    let t1011 = t897 * t1009 - t898 * t1010;
+    let t1012 = t893 * t1008 - t894 * t1011 - t895 * t1010;
+    let t1013 = t888 * t1007 - t889 * t1012 - t890 * t1011 - t891 * t1010;
+    let t1014 = t882 * t1006 - t883 * t1013 - t884 * t1012 - t885 * t1011 - t886 * t1010;
+    let t1015 = s7_11 * t875 - t876 * t1014 - t877 * t1013 - t878 * t1012 - t879 * t1011
+        - t880 * t1010;
+    let t1016 = s8_12 - s7_12 * t876;
+    let t1017 = s9_12 - s7_12 * t877 - t883 * t1016;
+    let t1018 = s10_12 - s7_12 * t878 - t884 * t1016 - t889 * t1017;
+    let t1019 = s11_12 - s7_12 * t879 - t885 * t1016 - t890 * t1017 - t894 * t1018;
+    let t1020 = t899
+        * (s12_12 - s7_12 * t880 - t886 * t1016 - t891 * t1017 - t895 * t1018
+            - t898 * t1019);
+    let t1021 = t897 * t1019 - t898 * t1020;
+    let t1022 = t893 * t1018 - t894 * t1021 - t895 * t1020;
+    let t1023 = t888 * t1017 - t889 * t1022 - t890 * t1021 - t891 * t1020;
+    let t1024 = t882 * t1016 - t883 * t1023 - t884 * t1022 - t885 * t1021 - t886 * t1020;
+    let t1025 = s7_12 * t875 - t876 * t1024 - t877 * t1023 - t878 * t1022 - t879 * t1021
+        - t880 * t1020;
     [
-        s1_7
-            * (s1_7 * t979 + s1_8 * t980 + s1_9 * t981 + s1_10 * t982 + s1_11 * t983
-                + s1_12 * t984) - p.q_weight[0]
-            + s1_8
-                * (s1_7 * t980 + s1_8 * t985 + s1_9 * t986 + s1_10 * t987 + s1_11 * t988
-                    + s1_12 * t989)
-            + s1_9
-                * (s1_7 * t981 + s1_8 * t986 + s1_9 * t990 + s1_10 * t991 + s1_11 * t992
-                    + s1_12 * t993)
-            + s1_10
-                * (s1_7 * t982 + s1_8 * t987 + s1_9 * t991 + s1_10 * t994 + s1_11 * t995
-                    + s1_12 * t996)
-            + s1_11
-                * (s1_7 * t983 + s1_8 * t988 + s1_9 * t992 + s1_10 * t995 + s1_11 * t997
-                    + s1_12 * t998)
-            + s1_12
-                * (s1_7 * t984 + s1_8 * t989 + s1_9 * t993 + s1_10 * t996 + s1_11 * t998
-                    + s1_12 * t999),
-        s1_7 * t1000 + s1_8 * t1001 + s1_9 * t1002 + s1_10 * t1003 + s1_11 * t1004
-            + s1_12 * t1005,
-        s1_7 * t1006 + s1_8 * t1007 + s1_9 * t1008 + s1_10 * t1009 + s1_11 * t1010
-            + s1_12 * t1011,
-        s1_7 * t1012 + s1_8 * t1013 + s1_9 * t1014 + s1_10 * t1015 + s1_11 * t1016
-            + s1_12 * t1017,
-        s1_7 * t1018 + s1_8 * t1019 + s1_9 * t1020 + s1_10 * t1021 + s1_11 * t1022
-            + s1_12 * t1023,
-        s1_7 * t1024 + s1_8 * t1025 + s1_9 * t1026 + s1_10 * t1027 + s1_11 * t1028
-            + s1_12 * t1029,
-        s1_7 * t1035 - s1_1 - s1_7 * t943 - s1_8 * t949 - s1_9 * t955 - s1_10 * t961
-            - s1_11 * t967 - s1_12 * t973 + s1_8 * t1036 + s1_9 * t1037 + s1_10 * t1038
-            + s1_11 * t1039 + s1_12 * t1040,
-        s1_7 * t1041 - s1_2 - s1_7 * t944 - s1_8 * t950 - s1_9 * t956 - s1_10 * t962
-            - s1_11 * t968 - s1_12 * t974 + s1_8 * t1046 + s1_9 * t1047 + s1_10 * t1048
-            + s1_11 * t1049 + s1_12 * t1050,
-        s1_7 * t1051 - s1_3 - s1_7 * t945 - s1_8 * t951 - s1_9 * t957 - s1_10 * t963
-            - s1_11 * t969 - s1_12 * t975 + s1_8 * t1052 + s1_9 * t1056 + s1_10 * t1057
-            + s1_11 * t1058 + s1_12 * t1059,
-        s1_7 * t1060 - s1_4 - s1_7 * t946 - s1_8 * t952 - s1_9 * t958 - s1_10 * t964
-            - s1_11 * t970 - s1_12 * t976 + s1_8 * t1061 + s1_9 * t1062 + s1_10 * t1065
-            + s1_11 * t1066 + s1_12 * t1067,
-        s1_7 * t1068 - s1_5 - s1_7 * t947 - s1_8 * t953 - s1_9 * t959 - s1_10 * t965
-            - s1_11 * t971 - s1_12 * t977 + s1_8 * t1069 + s1_9 * t1070 + s1_10 * t1071
-            + s1_11 * t1073 + s1_12 * t1074,
-        s1_7 * t1075 - s1_6 - s1_7 * t948 - s1_8 * t954 - s1_9 * t960 - s1_10 * t966
-            - s1_11 * t972 - s1_12 * t978 + s1_8 * t1076 + s1_9 * t1077 + s1_10 * t1078
-            + s1_11 * t1079 + s1_12 * t1080,
-        s2_7 * t1000 - p.q_weight[1] + s2_8 * t1001 + s2_9 * t1002 + s2_10 * t1003
-            + s2_11 * t1004 + s2_12 * t1005,
-        s2_7 * t1006 + s2_8 * t1007 + s2_9 * t1008 + s2_10 * t1009 + s2_11 * t1010
-            + s2_12 * t1011,
-        s2_7 * t1012 + s2_8 * t1013 + s2_9 * t1014 + s2_10 * t1015 + s2_11 * t1016
-            + s2_12 * t1017,
-        s2_7 * t1018 + s2_8 * t1019 + s2_9 * t1020 + s2_10 * t1021 + s2_11 * t1022
-            + s2_12 * t1023,
-        s2_7 * t1024 + s2_8 * t1025 + s2_9 * t1026 + s2_10 * t1027 + s2_11 * t1028
-            + s2_12 * t1029,
-        s2_7 * t1035 - s1_2 - s2_7 * t943 - s2_8 * t949 - s2_9 * t955 - s2_10 * t961
-            - s2_11 * t967 - s2_12 * t973 + s2_8 * t1036 + s2_9 * t1037 + s2_10 * t1038
-            + s2_11 * t1039 + s2_12 * t1040,
-        s2_7 * t1041 - s2_2 - s2_7 * t944 - s2_8 * t950 - s2_9 * t956 - s2_10 * t962
-            - s2_11 * t968 - s2_12 * t974 + s2_8 * t1046 + s2_9 * t1047 + s2_10 * t1048
-            + s2_11 * t1049 + s2_12 * t1050,
-        s2_7 * t1051 - s2_3 - s2_7 * t945 - s2_8 * t951 - s2_9 * t957 - s2_10 * t963
-            - s2_11 * t969 - s2_12 * t975 + s2_8 * t1052 + s2_9 * t1056 + s2_10 * t1057
-            + s2_11 * t1058 + s2_12 * t1059,
-        s2_7 * t1060 - s2_4 - s2_7 * t946 - s2_8 * t952 - s2_9 * t958 - s2_10 * t964
-            - s2_11 * t970 - s2_12 * t976 + s2_8 * t1061 + s2_9 * t1062 + s2_10 * t1065
-            + s2_11 * t1066 + s2_12 * t1067,
-        s2_7 * t1068 - s2_5 - s2_7 * t947 - s2_8 * t953 - s2_9 * t959 - s2_10 * t965
-            - s2_11 * t971 - s2_12 * t977 + s2_8 * t1069 + s2_9 * t1070 + s2_10 * t1071
-            + s2_11 * t1073 + s2_12 * t1074,
-        s2_7 * t1075 - s2_6 - s2_7 * t948 - s2_8 * t954 - s2_9 * t960 - s2_10 * t966
-            - s2_11 * t972 - s2_12 * t978 + s2_8 * t1076 + s2_9 * t1077 + s2_10 * t1078
-            + s2_11 * t1079 + s2_12 * t1080,
-        s3_7 * t1006 - p.q_weight[2] + s3_8 * t1007 + s3_9 * t1008 + s3_10 * t1009
-            + s3_11 * t1010 + s3_12 * t1011,
-        s3_7 * t1012 + s3_8 * t1013 + s3_9 * t1014 + s3_10 * t1015 + s3_11 * t1016
-            + s3_12 * t1017,
-        s3_7 * t1018 + s3_8 * t1019 + s3_9 * t1020 + s3_10 * t1021 + s3_11 * t1022
-            + s3_12 * t1023,
-        s3_7 * t1024 + s3_8 * t1025 + s3_9 * t1026 + s3_10 * t1027 + s3_11 * t1028
-            + s3_12 * t1029,
-        s3_7 * t1035 - s1_3 - s3_7 * t943 - s3_8 * t949 - s3_9 * t955 - s3_10 * t961
-            - s3_11 * t967 - s3_12 * t973 + s3_8 * t1036 + s3_9 * t1037 + s3_10 * t1038
-            + s3_11 * t1039 + s3_12 * t1040,
-        s3_7 * t1041 - s2_3 - s3_7 * t944 - s3_8 * t950 - s3_9 * t956 - s3_10 * t962
-            - s3_11 * t968 - s3_12 * t974 + s3_8 * t1046 + s3_9 * t1047 + s3_10 * t1048
-            + s3_11 * t1049 + s3_12 * t1050,
-        s3_7 * t1051 - s3_3 - s3_7 * t945 - s3_8 * t951 - s3_9 * t957 - s3_10 * t963
-            - s3_11 * t969 - s3_12 * t975 + s3_8 * t1052 + s3_9 * t1056 + s3_10 * t1057
-            + s3_11 * t1058 + s3_12 * t1059,
-        s3_7 * t1060 - s3_4 - s3_7 * t946 - s3_8 * t952 - s3_9 * t958 - s3_10 * t964
-            - s3_11 * t970 - s3_12 * t976 + s3_8 * t1061 + s3_9 * t1062 + s3_10 * t1065
-            + s3_11 * t1066 + s3_12 * t1067,
-        s3_7 * t1068 - s3_5 - s3_7 * t947 - s3_8 * t953 - s3_9 * t959 - s3_10 * t965
-            - s3_11 * t971 - s3_12 * t977 + s3_8 * t1069 + s3_9 * t1070 + s3_10 * t1071
-            + s3_11 * t1073 + s3_12 * t1074,
-        s3_7 * t1075 - s3_6 - s3_7 * t948 - s3_8 * t954 - s3_9 * t960 - s3_10 * t966
-            - s3_11 * t972 - s3_12 * t978 + s3_8 * t1076 + s3_9 * t1077 + s3_10 * t1078
-            + s3_11 * t1079 + s3_12 * t1080,
-        s4_7 * t1012 - p.q_weight[3] + s4_8 * t1013 + s4_9 * t1014 + s4_10 * t1015
-            + s4_11 * t1016 + s4_12 * t1017,
-        s4_7 * t1018 + s4_8 * t1019 + s4_9 * t1020 + s4_10 * t1021 + s4_11 * t1022
-            + s4_12 * t1023,
-        s4_7 * t1024 + s4_8 * t1025 + s4_9 * t1026 + s4_10 * t1027 + s4_11 * t1028
-            + s4_12 * t1029,
-        s4_7 * t1035 - s1_4 - s4_7 * t943 - s4_8 * t949 - s4_9 * t955 - s4_10 * t961
-            - s4_11 * t967 - s4_12 * t973 + s4_8 * t1036 + s4_9 * t1037 + s4_10 * t1038
-            + s4_11 * t1039 + s4_12 * t1040,
-        s4_7 * t1041 - s2_4 - s4_7 * t944 - s4_8 * t950 - s4_9 * t956 - s4_10 * t962
-            - s4_11 * t968 - s4_12 * t974 + s4_8 * t1046 + s4_9 * t1047 + s4_10 * t1048
-            + s4_11 * t1049 + s4_12 * t1050,
-        s4_7 * t1051 - s3_4 - s4_7 * t945 - s4_8 * t951 - s4_9 * t957 - s4_10 * t963
-            - s4_11 * t969 - s4_12 * t975 + s4_8 * t1052 + s4_9 * t1056 + s4_10 * t1057
-            + s4_11 * t1058 + s4_12 * t1059,
-        s4_7 * t1060 - s4_4 - s4_7 * t946 - s4_8 * t952 - s4_9 * t958 - s4_10 * t964
-            - s4_11 * t970 - s4_12 * t976 + s4_8 * t1061 + s4_9 * t1062 + s4_10 * t1065
-            + s4_11 * t1066 + s4_12 * t1067,
-        s4_7 * t1068 - s4_5 - s4_7 * t947 - s4_8 * t953 - s4_9 * t959 - s4_10 * t965
-            - s4_11 * t971 - s4_12 * t977 + s4_8 * t1069 + s4_9 * t1070 + s4_10 * t1071
-            + s4_11 * t1073 + s4_12 * t1074,
-        s4_7 * t1075 - s4_6 - s4_7 * t948 - s4_8 * t954 - s4_9 * t960 - s4_10 * t966
-            - s4_11 * t972 - s4_12 * t978 + s4_8 * t1076 + s4_9 * t1077 + s4_10 * t1078
-            + s4_11 * t1079 + s4_12 * t1080,
-        s5_7 * t1018 - p.q_weight[4] + s5_8 * t1019 + s5_9 * t1020 + s5_10 * t1021
-            + s5_11 * t1022 + s5_12 * t1023,
-        s5_7 * t1024 + s5_8 * t1025 + s5_9 * t1026 + s5_10 * t1027 + s5_11 * t1028
-            + s5_12 * t1029,
-        s5_7 * t1035 - s1_5 - s5_7 * t943 - s5_8 * t949 - s5_9 * t955 - s5_10 * t961
-            - s5_11 * t967 - s5_12 * t973 + s5_8 * t1036 + s5_9 * t1037 + s5_10 * t1038
-            + s5_11 * t1039 + s5_12 * t1040,
-        s5_7 * t1041 - s2_5 - s5_7 * t944 - s5_8 * t950 - s5_9 * t956 - s5_10 * t962
-            - s5_11 * t968 - s5_12 * t974 + s5_8 * t1046 + s5_9 * t1047 + s5_10 * t1048
-            + s5_11 * t1049 + s5_12 * t1050,
-        s5_7 * t1051 - s3_5 - s5_7 * t945 - s5_8 * t951 - s5_9 * t957 - s5_10 * t963
-            - s5_11 * t969 - s5_12 * t975 + s5_8 * t1052 + s5_9 * t1056 + s5_10 * t1057
-            + s5_11 * t1058 + s5_12 * t1059,
-        s5_7 * t1060 - s4_5 - s5_7 * t946 - s5_8 * t952 - s5_9 * t958 - s5_10 * t964
-            - s5_11 * t970 - s5_12 * t976 + s5_8 * t1061 + s5_9 * t1062 + s5_10 * t1065
-            + s5_11 * t1066 + s5_12 * t1067,
-        s5_7 * t1068 - s5_5 - s5_7 * t947 - s5_8 * t953 - s5_9 * t959 - s5_10 * t965
-            - s5_11 * t971 - s5_12 * t977 + s5_8 * t1069 + s5_9 * t1070 + s5_10 * t1071
-            + s5_11 * t1073 + s5_12 * t1074,
-        s5_7 * t1075 - s5_6 - s5_7 * t948 - s5_8 * t954 - s5_9 * t960 - s5_10 * t966
-            - s5_11 * t972 - s5_12 * t978 + s5_8 * t1076 + s5_9 * t1077 + s5_10 * t1078
-            + s5_11 * t1079 + s5_12 * t1080,
-        s6_7 * t1024 - p.q_weight[5] + s6_8 * t1025 + s6_9 * t1026 + s6_10 * t1027
-            + s6_11 * t1028 + s6_12 * t1029,
-        s6_7 * t1035 - s1_6 - s6_7 * t943 - s6_8 * t949 - s6_9 * t955 - s6_10 * t961
-            - s6_11 * t967 - s6_12 * t973 + s6_8 * t1036 + s6_9 * t1037 + s6_10 * t1038
-            + s6_11 * t1039 + s6_12 * t1040,
-        s6_7 * t1041 - s2_6 - s6_7 * t944 - s6_8 * t950 - s6_9 * t956 - s6_10 * t962
-            - s6_11 * t968 - s6_12 * t974 + s6_8 * t1046 + s6_9 * t1047 + s6_10 * t1048
-            + s6_11 * t1049 + s6_12 * t1050,
-        s6_7 * t1051 - s3_6 - s6_7 * t945 - s6_8 * t951 - s6_9 * t957 - s6_10 * t963
-            - s6_11 * t969 - s6_12 * t975 + s6_8 * t1052 + s6_9 * t1056 + s6_10 * t1057
-            + s6_11 * t1058 + s6_12 * t1059,
-        s6_7 * t1060 - s4_6 - s6_7 * t946 - s6_8 * t952 - s6_9 * t958 - s6_10 * t964
-            - s6_11 * t970 - s6_12 * t976 + s6_8 * t1061 + s6_9 * t1062 + s6_10 * t1065
-            + s6_11 * t1066 + s6_12 * t1067,
-        s6_7 * t1068 - s5_6 - s6_7 * t947 - s6_8 * t953 - s6_9 * t959 - s6_10 * t965
-            - s6_11 * t971 - s6_12 * t977 + s6_8 * t1069 + s6_9 * t1070 + s6_10 * t1071
-            + s6_11 * t1073 + s6_12 * t1074,
-        s6_7 * t1075 - s6_6 - s6_7 * t948 - s6_8 * t954 - s6_9 * t960 - s6_10 * t966
-            - s6_11 * t972 - s6_12 * t978 + s6_8 * t1076 + s6_9 * t1077 + s6_10 * t1078
-            + s6_11 * t1079 + s6_12 * t1080,
-        s7_7 * t1035 - 2.0 * s1_7 - p.q_weight[6] - 2.0 * s7_7 * t943 - 2.0 * s7_8 * t949
-            - 2.0 * s7_9 * t955 - 2.0 * s7_10 * t961 - 2.0 * s7_11 * t967
-            - 2.0 * s7_12 * t973 + s7_8 * t1036 + s7_9 * t1037 + s7_10 * t1038
-            + s7_11 * t1039 + s7_12 * t1040,
-        s7_7 * t1041 - s1_8 - s2_7 - s7_7 * t944 - s7_8 * t950 - s7_9 * t956
-            - s7_10 * t962 - s7_11 * t968 - s7_12 * t974 - s7_8 * t943 - s8_8 * t949
-            - s8_9 * t955 - s8_10 * t961 - s8_11 * t967 - s8_12 * t973 + s7_8 * t1046
-            + s7_9 * t1047 + s7_10 * t1048 + s7_11 * t1049 + s7_12 * t1050,
-        s7_7 * t1051 - s1_9 - s3_7 - s7_7 * t945 - s7_8 * t951 - s7_9 * t957
-            - s7_10 * t963 - s7_11 * t969 - s7_12 * t975 - s7_9 * t943 - s8_9 * t949
-            - s9_9 * t955 - s9_10 * t961 - s9_11 * t967 - s9_12 * t973 + s7_8 * t1052
-            + s7_9 * t1056 + s7_10 * t1057 + s7_11 * t1058 + s7_12 * t1059,
-        s7_7 * t1060 - s1_10 - s4_7 - s7_7 * t946 - s7_8 * t952 - s7_9 * t958
-            - s7_10 * t964 - s7_11 * t970 - s7_12 * t976 - s7_10 * t943 - s8_10 * t949
-            - s9_10 * t955 - s10_10 * t961 - s10_11 * t967 - s10_12 * t973 + s7_8 * t1061
-            + s7_9 * t1062 + s7_10 * t1065 + s7_11 * t1066 + s7_12 * t1067,
-        s7_7 * t1068 - s1_11 - s5_7 - s7_7 * t947 - s7_8 * t953 - s7_9 * t959
-            - s7_10 * t965 - s7_11 * t971 - s7_12 * t977 - s7_11 * t943 - s8_11 * t949
-            - s9_11 * t955 - s10_11 * t961 - s11_11 * t967 - s11_12 * t973 + s7_8 * t1069
-            + s7_9 * t1070 + s7_10 * t1071 + s7_11 * t1073 + s7_12 * t1074,
-        s7_7 * t1075 - s1_12 - s6_7 - s7_7 * t948 - s7_8 * t954 - s7_9 * t960
-            - s7_10 * t966 - s7_11 * t972 - s7_12 * t978 - s7_12 * t943 - s8_12 * t949
-            - s9_12 * t955 - s10_12 * t961 - s11_12 * t967 - s12_12 * t973 + s7_8 * t1076
-            + s7_9 * t1077 + s7_10 * t1078 + s7_11 * t1079 + s7_12 * t1080,
-        s7_8 * t1041 - 2.0 * s2_8 - p.q_weight[7] - 2.0 * s7_8 * t944 - 2.0 * s8_8 * t950
-            - 2.0 * s8_9 * t956 - 2.0 * s8_10 * t962 - 2.0 * s8_11 * t968
-            - 2.0 * s8_12 * t974 + s8_8 * t1046 + s8_9 * t1047 + s8_10 * t1048
-            + s8_11 * t1049 + s8_12 * t1050,
-        s7_8 * t1051 - s2_9 - s3_8 - s7_8 * t945 - s8_8 * t951 - s8_9 * t957
-            - s8_10 * t963 - s8_11 * t969 - s8_12 * t975 - s7_9 * t944 - s8_9 * t950
-            - s9_9 * t956 - s9_10 * t962 - s9_11 * t968 - s9_12 * t974 + s8_8 * t1052
-            + s8_9 * t1056 + s8_10 * t1057 + s8_11 * t1058 + s8_12 * t1059,
-        s7_8 * t1060 - s2_10 - s4_8 - s7_8 * t946 - s8_8 * t952 - s8_9 * t958
-            - s8_10 * t964 - s8_11 * t970 - s8_12 * t976 - s7_10 * t944 - s8_10 * t950
-            - s9_10 * t956 - s10_10 * t962 - s10_11 * t968 - s10_12 * t974 + s8_8 * t1061
-            + s8_9 * t1062 + s8_10 * t1065 + s8_11 * t1066 + s8_12 * t1067,
-        s7_8 * t1068 - s2_11 - s5_8 - s7_8 * t947 - s8_8 * t953 - s8_9 * t959
-            - s8_10 * t965 - s8_11 * t971 - s8_12 * t977 - s7_11 * t944 - s8_11 * t950
-            - s9_11 * t956 - s10_11 * t962 - s11_11 * t968 - s11_12 * t974 + s8_8 * t1069
-            + s8_9 * t1070 + s8_10 * t1071 + s8_11 * t1073 + s8_12 * t1074,
-        s7_8 * t1075 - s2_12 - s6_8 - s7_8 * t948 - s8_8 * t954 - s8_9 * t960
-            - s8_10 * t966 - s8_11 * t972 - s8_12 * t978 - s7_12 * t944 - s8_12 * t950
-            - s9_12 * t956 - s10_12 * t962 - s11_12 * t968 - s12_12 * t974 + s8_8 * t1076
-            + s8_9 * t1077 + s8_10 * t1078 + s8_11 * t1079 + s8_12 * t1080,
-        s7_9 * t1051 - 2.0 * s3_9 - p.q_weight[8] - 2.0 * s7_9 * t945 - 2.0 * s8_9 * t951
-            - 2.0 * s9_9 * t957 - 2.0 * s9_10 * t963 - 2.0 * s9_11 * t969
-            - 2.0 * s9_12 * t975 + s8_9 * t1052 + s9_9 * t1056 + s9_10 * t1057
-            + s9_11 * t1058 + s9_12 * t1059,
-        s7_9 * t1060 - s3_10 - s4_9 - s7_9 * t946 - s8_9 * t952 - s9_9 * t958
-            - s9_10 * t964 - s9_11 * t970 - s9_12 * t976 - s7_10 * t945 - s8_10 * t951
-            - s9_10 * t957 - s10_10 * t963 - s10_11 * t969 - s10_12 * t975 + s8_9 * t1061
-            + s9_9 * t1062 + s9_10 * t1065 + s9_11 * t1066 + s9_12 * t1067,
-        s7_9 * t1068 - s3_11 - s5_9 - s7_9 * t947 - s8_9 * t953 - s9_9 * t959
-            - s9_10 * t965 - s9_11 * t971 - s9_12 * t977 - s7_11 * t945 - s8_11 * t951
-            - s9_11 * t957 - s10_11 * t963 - s11_11 * t969 - s11_12 * t975 + s8_9 * t1069
-            + s9_9 * t1070 + s9_10 * t1071 + s9_11 * t1073 + s9_12 * t1074,
-        s7_9 * t1075 - s3_12 - s6_9 - s7_9 * t948 - s8_9 * t954 - s9_9 * t960
-            - s9_10 * t966 - s9_11 * t972 - s9_12 * t978 - s7_12 * t945 - s8_12 * t951
-            - s9_12 * t957 - s10_12 * t963 - s11_12 * t969 - s12_12 * t975 + s8_9 * t1076
-            + s9_9 * t1077 + s9_10 * t1078 + s9_11 * t1079 + s9_12 * t1080,
-        s7_10 * t1060 - 2.0 * s4_10 - p.q_weight[9] - 2.0 * s7_10 * t946
-            - 2.0 * s8_10 * t952 - 2.0 * s9_10 * t958 - 2.0 * s10_10 * t964
-            - 2.0 * s10_11 * t970 - 2.0 * s10_12 * t976 + s8_10 * t1061 + s9_10 * t1062
-            + s10_10 * t1065 + s10_11 * t1066 + s10_12 * t1067,
-        s7_10 * t1068 - s4_11 - s5_10 - s7_10 * t947 - s8_10 * t953 - s9_10 * t959
-            - s10_10 * t965 - s10_11 * t971 - s10_12 * t977 - s7_11 * t946 - s8_11 * t952
-            - s9_11 * t958 - s10_11 * t964 - s11_11 * t970 - s11_12 * t976
-            + s8_10 * t1069 + s9_10 * t1070 + s10_10 * t1071 + s10_11 * t1073
-            + s10_12 * t1074,
-        s7_10 * t1075 - s4_12 - s6_10 - s7_10 * t948 - s8_10 * t954 - s9_10 * t960
-            - s10_10 * t966 - s10_11 * t972 - s10_12 * t978 - s7_12 * t946 - s8_12 * t952
-            - s9_12 * t958 - s10_12 * t964 - s11_12 * t970 - s12_12 * t976
-            + s8_10 * t1076 + s9_10 * t1077 + s10_10 * t1078 + s10_11 * t1079
-            + s10_12 * t1080,
-        s7_11 * t1068 - 2.0 * s5_11 - p.q_weight[10] - 2.0 * s7_11 * t947
-            - 2.0 * s8_11 * t953 - 2.0 * s9_11 * t959 - 2.0 * s10_11 * t965
-            - 2.0 * s11_11 * t971 - 2.0 * s11_12 * t977 + s8_11 * t1069 + s9_11 * t1070
-            + s10_11 * t1071 + s11_11 * t1073 + s11_12 * t1074,
-        s7_11 * t1075 - s5_12 - s6_11 - s7_11 * t948 - s8_11 * t954 - s9_11 * t960
-            - s10_11 * t966 - s11_11 * t972 - s11_12 * t978 - s7_12 * t947 - s8_12 * t953
-            - s9_12 * t959 - s10_12 * t965 - s11_12 * t971 - s12_12 * t977
-            + s8_11 * t1076 + s9_11 * t1077 + s10_11 * t1078 + s11_11 * t1079
-            + s11_12 * t1080,
-        s7_12 * t1075 - 2.0 * s6_12 - p.q_weight[11] - 2.0 * s7_12 * t948
-            - 2.0 * s8_12 * t954 - 2.0 * s9_12 * t960 - 2.0 * s10_12 * t966
-            - 2.0 * s11_12 * t972 - 2.0 * s12_12 * t978 + s8_12 * t1076 + s9_12 * t1077
-            + s10_12 * t1078 + s11_12 * t1079 + s12_12 * t1080,
+        t900 * t915 * t915 - p.q_weight[0] + t901 * t914 * t914 + t902 * t913 * t913
+            + t903 * t912 * t912 + t904 * t911 * t911 + t905 * t910 * t910,
+        t900 * t915 * t925 + t901 * t914 * t924 + t902 * t913 * t923 + t903 * t912 * t922
+            + t904 * t911 * t921 + t905 * t910 * t920,
+        t900 * t915 * t935 + t901 * t914 * t934 + t902 * t913 * t933 + t903 * t912 * t932
+            + t904 * t911 * t931 + t905 * t910 * t930,
+        t900 * t915 * t945 + t901 * t914 * t944 + t902 * t913 * t943 + t903 * t912 * t942
+            + t904 * t911 * t941 + t905 * t910 * t940,
+        t900 * t915 * t955 + t901 * t914 * t954 + t902 * t913 * t953 + t903 * t912 * t952
+            + t904 * t911 * t951 + t905 * t910 * t950,
+        t900 * t915 * t965 + t901 * t914 * t964 + t902 * t913 * t963 + t903 * t912 * t962
+            + t904 * t911 * t961 + t905 * t910 * t960,
+        t770 * t915 - s1_1 + t790 * t914 + t810 * t913 + t829 * t912 + t847 * t911
+            + t863 * t910 + t900 * t915 * t975 + t901 * t914 * t974 + t902 * t913 * t973
+            + t903 * t912 * t972 + t904 * t911 * t971 + t905 * t910 * t970,
+        t775 * t915 - s1_2 + t795 * t914 + t814 * t913 + t833 * t912 + t851 * t911
+            + t867 * t910 + t900 * t915 * t985 + t901 * t914 * t984 + t902 * t913 * t983
+            + t903 * t912 * t982 + t904 * t911 * t981 + t905 * t910 * t980,
+        t779 * t915 - s1_3 + t799 * t914 + t818 * t913 + t836 * t912 + t854 * t911
+            + t870 * t910 + t900 * t915 * t995 + t901 * t914 * t994 + t902 * t913 * t993
+            + t903 * t912 * t992 + t904 * t911 * t991 + t905 * t910 * t990,
+        t782 * t915 - s1_4 + t802 * t914 + t821 * t913 + t839 * t912 + t856 * t911
+            + t872 * t910 + t900 * t915 * t1005 + t901 * t914 * t1004
+            + t902 * t913 * t1003 + t903 * t912 * t1002 + t904 * t911 * t1001
+            + t905 * t910 * t1000,
+        t784 * t915 - s1_5 + t804 * t914 + t823 * t913 + t841 * t912 + dq6 * t857 * t911
+            + t873 * t910 + t900 * t915 * t1015 + t901 * t914 * t1014
+            + t902 * t913 * t1013 + t903 * t912 * t1012 + t904 * t911 * t1011
+            + t905 * t910 * t1010,
+        t785 * t915 - s1_6 + t805 * t914 + t824 * t913 + t842 * t912 + t858 * t911
+            + t900 * t915 * t1025 + t901 * t914 * t1024 + t902 * t913 * t1023
+            + t903 * t912 * t1022 + t904 * t911 * t1021 + t905 * t910 * t1020,
+        t900 * t925 * t925 - p.q_weight[1] + t901 * t924 * t924 + t902 * t923 * t923
+            + t903 * t922 * t922 + t904 * t921 * t921 + t905 * t920 * t920,
+        t900 * t925 * t935 + t901 * t924 * t934 + t902 * t923 * t933 + t903 * t922 * t932
+            + t904 * t921 * t931 + t905 * t920 * t930,
+        t900 * t925 * t945 + t901 * t924 * t944 + t902 * t923 * t943 + t903 * t922 * t942
+            + t904 * t921 * t941 + t905 * t920 * t940,
+        t900 * t925 * t955 + t901 * t924 * t954 + t902 * t923 * t953 + t903 * t922 * t952
+            + t904 * t921 * t951 + t905 * t920 * t950,
+        t900 * t925 * t965 + t901 * t924 * t964 + t902 * t923 * t963 + t903 * t922 * t962
+            + t904 * t921 * t961 + t905 * t920 * t960,
+        t770 * t925 - s1_2 + t790 * t924 + t810 * t923 + t829 * t922 + t847 * t921
+            + t863 * t920 + t900 * t925 * t975 + t901 * t924 * t974 + t902 * t923 * t973
+            + t903 * t922 * t972 + t904 * t921 * t971 + t905 * t920 * t970,
+        t775 * t925 - s2_2 + t795 * t924 + t814 * t923 + t833 * t922 + t851 * t921
+            + t867 * t920 + t900 * t925 * t985 + t901 * t924 * t984 + t902 * t923 * t983
+            + t903 * t922 * t982 + t904 * t921 * t981 + t905 * t920 * t980,
+        t779 * t925 - s2_3 + t799 * t924 + t818 * t923 + t836 * t922 + t854 * t921
+            + t870 * t920 + t900 * t925 * t995 + t901 * t924 * t994 + t902 * t923 * t993
+            + t903 * t922 * t992 + t904 * t921 * t991 + t905 * t920 * t990,
+        t782 * t925 - s2_4 + t802 * t924 + t821 * t923 + t839 * t922 + t856 * t921
+            + t872 * t920 + t900 * t925 * t1005 + t901 * t924 * t1004
+            + t902 * t923 * t1003 + t903 * t922 * t1002 + t904 * t921 * t1001
+            + t905 * t920 * t1000,
+        t784 * t925 - s2_5 + t804 * t924 + t823 * t923 + t841 * t922 + dq6 * t857 * t921
+            + t873 * t920 + t900 * t925 * t1015 + t901 * t924 * t1014
+            + t902 * t923 * t1013 + t903 * t922 * t1012 + t904 * t921 * t1011
+            + t905 * t920 * t1010,
+        t785 * t925 - s2_6 + t805 * t924 + t824 * t923 + t842 * t922 + t858 * t921
+            + t900 * t925 * t1025 + t901 * t924 * t1024 + t902 * t923 * t1023
+            + t903 * t922 * t1022 + t904 * t921 * t1021 + t905 * t920 * t1020,
+        t900 * t935 * t935 - p.q_weight[2] + t901 * t934 * t934 + t902 * t933 * t933
+            + t903 * t932 * t932 + t904 * t931 * t931 + t905 * t930 * t930,
+        t900 * t935 * t945 + t901 * t934 * t944 + t902 * t933 * t943 + t903 * t932 * t942
+            + t904 * t931 * t941 + t905 * t930 * t940,
+        t900 * t935 * t955 + t901 * t934 * t954 + t902 * t933 * t953 + t903 * t932 * t952
+            + t904 * t931 * t951 + t905 * t930 * t950,
+        t900 * t935 * t965 + t901 * t934 * t964 + t902 * t933 * t963 + t903 * t932 * t962
+            + t904 * t931 * t961 + t905 * t930 * t960,
+        t770 * t935 - s1_3 + t790 * t934 + t810 * t933 + t829 * t932 + t847 * t931
+            + t863 * t930 + t900 * t935 * t975 + t901 * t934 * t974 + t902 * t933 * t973
+            + t903 * t932 * t972 + t904 * t931 * t971 + t905 * t930 * t970,
+        t775 * t935 - s2_3 + t795 * t934 + t814 * t933 + t833 * t932 + t851 * t931
+            + t867 * t930 + t900 * t935 * t985 + t901 * t934 * t984 + t902 * t933 * t983
+            + t903 * t932 * t982 + t904 * t931 * t981 + t905 * t930 * t980,
+        t779 * t935 - s3_3 + t799 * t934 + t818 * t933 + t836 * t932 + t854 * t931
+            + t870 * t930 + t900 * t935 * t995 + t901 * t934 * t994 + t902 * t933 * t993
+            + t903 * t932 * t992 + t904 * t931 * t991 + t905 * t930 * t990,
+        t782 * t935 - s3_4 + t802 * t934 + t821 * t933 + t839 * t932 + t856 * t931
+            + t872 * t930 + t900 * t935 * t1005 + t901 * t934 * t1004
+            + t902 * t933 * t1003 + t903 * t932 * t1002 + t904 * t931 * t1001
+            + t905 * t930 * t1000,
+        t784 * t935 - s3_5 + t804 * t934 + t823 * t933 + t841 * t932 + dq6 * t857 * t931
+            + t873 * t930 + t900 * t935 * t1015 + t901 * t934 * t1014
+            + t902 * t933 * t1013 + t903 * t932 * t1012 + t904 * t931 * t1011
+            + t905 * t930 * t1010,
+        t785 * t935 - s3_6 + t805 * t934 + t824 * t933 + t842 * t932 + t858 * t931
+            + t900 * t935 * t1025 + t901 * t934 * t1024 + t902 * t933 * t1023
+            + t903 * t932 * t1022 + t904 * t931 * t1021 + t905 * t930 * t1020,
+        t900 * t945 * t945 - p.q_weight[3] + t901 * t944 * t944 + t902 * t943 * t943
+            + t903 * t942 * t942 + t904 * t941 * t941 + t905 * t940 * t940,
+        t900 * t945 * t955 + t901 * t944 * t954 + t902 * t943 * t953 + t903 * t942 * t952
+            + t904 * t941 * t951 + t905 * t940 * t950,
+        t900 * t945 * t965 + t901 * t944 * t964 + t902 * t943 * t963 + t903 * t942 * t962
+            + t904 * t941 * t961 + t905 * t940 * t960,
+        t770 * t945 - s1_4 + t790 * t944 + t810 * t943 + t829 * t942 + t847 * t941
+            + t863 * t940 + t900 * t945 * t975 + t901 * t944 * t974 + t902 * t943 * t973
+            + t903 * t942 * t972 + t904 * t941 * t971 + t905 * t940 * t970,
+        t775 * t945 - s2_4 + t795 * t944 + t814 * t943 + t833 * t942 + t851 * t941
+            + t867 * t940 + t900 * t945 * t985 + t901 * t944 * t984 + t902 * t943 * t983
+            + t903 * t942 * t982 + t904 * t941 * t981 + t905 * t940 * t980,
+        t779 * t945 - s3_4 + t799 * t944 + t818 * t943 + t836 * t942 + t854 * t941
+            + t870 * t940 + t900 * t945 * t995 + t901 * t944 * t994 + t902 * t943 * t993
+            + t903 * t942 * t992 + t904 * t941 * t991 + t905 * t940 * t990,
+        t782 * t945 - s4_4 + t802 * t944 + t821 * t943 + t839 * t942 + t856 * t941
+            + t872 * t940 + t900 * t945 * t1005 + t901 * t944 * t1004
+            + t902 * t943 * t1003 + t903 * t942 * t1002 + t904 * t941 * t1001
+            + t905 * t940 * t1000,
+        t784 * t945 - s4_5 + t804 * t944 + t823 * t943 + t841 * t942 + dq6 * t857 * t941
+            + t873 * t940 + t900 * t945 * t1015 + t901 * t944 * t1014
+            + t902 * t943 * t1013 + t903 * t942 * t1012 + t904 * t941 * t1011
+            + t905 * t940 * t1010,
+        t785 * t945 - s4_6 + t805 * t944 + t824 * t943 + t842 * t942 + t858 * t941
+            + t900 * t945 * t1025 + t901 * t944 * t1024 + t902 * t943 * t1023
+            + t903 * t942 * t1022 + t904 * t941 * t1021 + t905 * t940 * t1020,
+        t900 * t955 * t955 - p.q_weight[4] + t901 * t954 * t954 + t902 * t953 * t953
+            + t903 * t952 * t952 + t904 * t951 * t951 + t905 * t950 * t950,
+        t900 * t955 * t965 + t901 * t954 * t964 + t902 * t953 * t963 + t903 * t952 * t962
+            + t904 * t951 * t961 + t905 * t950 * t960,
+        t770 * t955 - s1_5 + t790 * t954 + t810 * t953 + t829 * t952 + t847 * t951
+            + t863 * t950 + t900 * t955 * t975 + t901 * t954 * t974 + t902 * t953 * t973
+            + t903 * t952 * t972 + t904 * t951 * t971 + t905 * t950 * t970,
+        t775 * t955 - s2_5 + t795 * t954 + t814 * t953 + t833 * t952 + t851 * t951
+            + t867 * t950 + t900 * t955 * t985 + t901 * t954 * t984 + t902 * t953 * t983
+            + t903 * t952 * t982 + t904 * t951 * t981 + t905 * t950 * t980,
+        t779 * t955 - s3_5 + t799 * t954 + t818 * t953 + t836 * t952 + t854 * t951
+            + t870 * t950 + t900 * t955 * t995 + t901 * t954 * t994 + t902 * t953 * t993
+            + t903 * t952 * t992 + t904 * t951 * t991 + t905 * t950 * t990,
+        t782 * t955 - s4_5 + t802 * t954 + t821 * t953 + t839 * t952 + t856 * t951
+            + t872 * t950 + t900 * t955 * t1005 + t901 * t954 * t1004
+            + t902 * t953 * t1003 + t903 * t952 * t1002 + t904 * t951 * t1001
+            + t905 * t950 * t1000,
+        t784 * t955 - s5_5 + t804 * t954 + t823 * t953 + t841 * t952 + dq6 * t857 * t951
+            + t873 * t950 + t900 * t955 * t1015 + t901 * t954 * t1014
+            + t902 * t953 * t1013 + t903 * t952 * t1012 + t904 * t951 * t1011
+            + t905 * t950 * t1010,
+        t785 * t955 - s5_6 + t805 * t954 + t824 * t953 + t842 * t952 + t858 * t951
+            + t900 * t955 * t1025 + t901 * t954 * t1024 + t902 * t953 * t1023
+            + t903 * t952 * t1022 + t904 * t951 * t1021 + t905 * t950 * t1020,
+        t900 * t965 * t965 - p.q_weight[5] + t901 * t964 * t964 + t902 * t963 * t963
+            + t903 * t962 * t962 + t904 * t961 * t961 + t905 * t960 * t960,
+        t770 * t965 - s1_6 + t790 * t964 + t810 * t963 + t829 * t962 + t847 * t961
+            + t863 * t960 + t900 * t965 * t975 + t901 * t964 * t974 + t902 * t963 * t973
+            + t903 * t962 * t972 + t904 * t961 * t971 + t905 * t960 * t970,
+        t775 * t965 - s2_6 + t795 * t964 + t814 * t963 + t833 * t962 + t851 * t961
+            + t867 * t960 + t900 * t965 * t985 + t901 * t964 * t984 + t902 * t963 * t983
+            + t903 * t962 * t982 + t904 * t961 * t981 + t905 * t960 * t980,
+        t779 * t965 - s3_6 + t799 * t964 + t818 * t963 + t836 * t962 + t854 * t961
+            + t870 * t960 + t900 * t965 * t995 + t901 * t964 * t994 + t902 * t963 * t993
+            + t903 * t962 * t992 + t904 * t961 * t991 + t905 * t960 * t990,
+        t782 * t965 - s4_6 + t802 * t964 + t821 * t963 + t839 * t962 + t856 * t961
+            + t872 * t960 + t900 * t965 * t1005 + t901 * t964 * t1004
+            + t902 * t963 * t1003 + t903 * t962 * t1002 + t904 * t961 * t1001
+            + t905 * t960 * t1000,
+        t784 * t965 - s5_6 + t804 * t964 + t823 * t963 + t841 * t962 + dq6 * t857 * t961
+            + t873 * t960 + t900 * t965 * t1015 + t901 * t964 * t1014
+            + t902 * t963 * t1013 + t903 * t962 * t1012 + t904 * t961 * t1011
+            + t905 * t960 * t1010,
+        t785 * t965 - s6_6 + t805 * t964 + t824 * t963 + t842 * t962 + t858 * t961
+            + t900 * t965 * t1025 + t901 * t964 * t1024 + t902 * t963 * t1023
+            + t903 * t962 * t1022 + t904 * t961 * t1021 + t905 * t960 * t1020,
+        2.0 * t770 * t975 - 2.0 * s1_7 - p.q_weight[6] + 2.0 * t790 * t974
+            + 2.0 * t810 * t973 + 2.0 * t829 * t972 + 2.0 * t847 * t971
+            + 2.0 * t863 * t970 + t900 * t975 * t975 + t901 * t974 * t974
+            + t902 * t973 * t973 + t903 * t972 * t972 + t904 * t971 * t971
+            + t905 * t970 * t970,
+        t775 * t975 - s1_8 - s2_7 + t795 * t974 + t814 * t973 + t833 * t972 + t851 * t971
+            + t867 * t970 + t770 * t985 + t790 * t984 + t810 * t983 + t829 * t982
+            + t847 * t981 + t863 * t980 + t900 * t975 * t985 + t901 * t974 * t984
+            + t902 * t973 * t983 + t903 * t972 * t982 + t904 * t971 * t981
+            + t905 * t970 * t980,
+        t779 * t975 - s1_9 - s3_7 + t799 * t974 + t818 * t973 + t836 * t972 + t854 * t971
+            + t870 * t970 + t770 * t995 + t790 * t994 + t810 * t993 + t829 * t992
+            + t847 * t991 + t863 * t990 + t900 * t975 * t995 + t901 * t974 * t994
+            + t902 * t973 * t993 + t903 * t972 * t992 + t904 * t971 * t991
+            + t905 * t970 * t990,
+        t782 * t975 - s1_10 - s4_7 + t802 * t974 + t821 * t973 + t839 * t972
+            + t856 * t971 + t872 * t970 + t770 * t1005 + t790 * t1004 + t810 * t1003
+            + t829 * t1002 + t847 * t1001 + t863 * t1000 + t900 * t975 * t1005
+            + t901 * t974 * t1004 + t902 * t973 * t1003 + t903 * t972 * t1002
+            + t904 * t971 * t1001 + t905 * t970 * t1000,
+        t784 * t975 - s1_11 - s5_7 + t804 * t974 + t823 * t973 + t841 * t972
+            + dq6 * t857 * t971 + t873 * t970 + t770 * t1015 + t790 * t1014
+            + t810 * t1013 + t829 * t1012 + t847 * t1011 + t863 * t1010
+            + t900 * t975 * t1015 + t901 * t974 * t1014 + t902 * t973 * t1013
+            + t903 * t972 * t1012 + t904 * t971 * t1011 + t905 * t970 * t1010,
+        t785 * t975 - s1_12 - s6_7 + t805 * t974 + t824 * t973 + t842 * t972
+            + t858 * t971 + t770 * t1025 + t790 * t1024 + t810 * t1023 + t829 * t1022
+            + t847 * t1021 + t863 * t1020 + t900 * t975 * t1025 + t901 * t974 * t1024
+            + t902 * t973 * t1023 + t903 * t972 * t1022 + t904 * t971 * t1021
+            + t905 * t970 * t1020,
+        2.0 * t775 * t985 - 2.0 * s2_8 - p.q_weight[7] + 2.0 * t795 * t984
+            + 2.0 * t814 * t983 + 2.0 * t833 * t982 + 2.0 * t851 * t981
+            + 2.0 * t867 * t980 + t900 * t985 * t985 + t901 * t984 * t984
+            + t902 * t983 * t983 + t903 * t982 * t982 + t904 * t981 * t981
+            + t905 * t980 * t980,
+        t779 * t985 - s2_9 - s3_8 + t799 * t984 + t818 * t983 + t836 * t982 + t854 * t981
+            + t870 * t980 + t775 * t995 + t795 * t994 + t814 * t993 + t833 * t992
+            + t851 * t991 + t867 * t990 + t900 * t985 * t995 + t901 * t984 * t994
+            + t902 * t983 * t993 + t903 * t982 * t992 + t904 * t981 * t991
+            + t905 * t980 * t990,
+        t782 * t985 - s2_10 - s4_8 + t802 * t984 + t821 * t983 + t839 * t982
+            + t856 * t981 + t872 * t980 + t775 * t1005 + t795 * t1004 + t814 * t1003
+            + t833 * t1002 + t851 * t1001 + t867 * t1000 + t900 * t985 * t1005
+            + t901 * t984 * t1004 + t902 * t983 * t1003 + t903 * t982 * t1002
+            + t904 * t981 * t1001 + t905 * t980 * t1000,
+        t784 * t985 - s2_11 - s5_8 + t804 * t984 + t823 * t983 + t841 * t982
+            + dq6 * t857 * t981 + t873 * t980 + t775 * t1015 + t795 * t1014
+            + t814 * t1013 + t833 * t1012 + t851 * t1011 + t867 * t1010
+            + t900 * t985 * t1015 + t901 * t984 * t1014 + t902 * t983 * t1013
+            + t903 * t982 * t1012 + t904 * t981 * t1011 + t905 * t980 * t1010,
+        t785 * t985 - s2_12 - s6_8 + t805 * t984 + t824 * t983 + t842 * t982
+            + t858 * t981 + t775 * t1025 + t795 * t1024 + t814 * t1023 + t833 * t1022
+            + t851 * t1021 + t867 * t1020 + t900 * t985 * t1025 + t901 * t984 * t1024
+            + t902 * t983 * t1023 + t903 * t982 * t1022 + t904 * t981 * t1021
+            + t905 * t980 * t1020,
+        2.0 * t779 * t995 - 2.0 * s3_9 - p.q_weight[8] + 2.0 * t799 * t994
+            + 2.0 * t818 * t993 + 2.0 * t836 * t992 + 2.0 * t854 * t991
+            + 2.0 * t870 * t990 + t900 * t995 * t995 + t901 * t994 * t994
+            + t902 * t993 * t993 + t903 * t992 * t992 + t904 * t991 * t991
+            + t905 * t990 * t990,
+        t782 * t995 - s3_10 - s4_9 + t802 * t994 + t821 * t993 + t839 * t992
+            + t856 * t991 + t872 * t990 + t779 * t1005 + t799 * t1004 + t818 * t1003
+            + t836 * t1002 + t854 * t1001 + t870 * t1000 + t900 * t995 * t1005
+            + t901 * t994 * t1004 + t902 * t993 * t1003 + t903 * t992 * t1002
+            + t904 * t991 * t1001 + t905 * t990 * t1000,
+        t784 * t995 - s3_11 - s5_9 + t804 * t994 + t823 * t993 + t841 * t992
+            + dq6 * t857 * t991 + t873 * t990 + t779 * t1015 + t799 * t1014
+            + t818 * t1013 + t836 * t1012 + t854 * t1011 + t870 * t1010
+            + t900 * t995 * t1015 + t901 * t994 * t1014 + t902 * t993 * t1013
+            + t903 * t992 * t1012 + t904 * t991 * t1011 + t905 * t990 * t1010,
+        t785 * t995 - s3_12 - s6_9 + t805 * t994 + t824 * t993 + t842 * t992
+            + t858 * t991 + t779 * t1025 + t799 * t1024 + t818 * t1023 + t836 * t1022
+            + t854 * t1021 + t870 * t1020 + t900 * t995 * t1025 + t901 * t994 * t1024
+            + t902 * t993 * t1023 + t903 * t992 * t1022 + t904 * t991 * t1021
+            + t905 * t990 * t1020,
+        2.0 * t782 * t1005 - 2.0 * s4_10 - p.q_weight[9] + 2.0 * t802 * t1004
+            + 2.0 * t821 * t1003 + 2.0 * t839 * t1002 + 2.0 * t856 * t1001
+            + 2.0 * t872 * t1000 + t900 * t1005 * t1005 + t901 * t1004 * t1004
+            + t902 * t1003 * t1003 + t903 * t1002 * t1002 + t904 * t1001 * t1001
+            + t905 * t1000 * t1000,
+        t784 * t1005 - s4_11 - s5_10 + t804 * t1004 + t823 * t1003 + t841 * t1002
+            + dq6 * t857 * t1001 + t873 * t1000 + t782 * t1015 + t802 * t1014
+            + t821 * t1013 + t839 * t1012 + t856 * t1011 + t872 * t1010
+            + t900 * t1005 * t1015 + t901 * t1004 * t1014 + t902 * t1003 * t1013
+            + t903 * t1002 * t1012 + t904 * t1001 * t1011 + t905 * t1000 * t1010,
+        t785 * t1005 - s4_12 - s6_10 + t805 * t1004 + t824 * t1003 + t842 * t1002
+            + t858 * t1001 + t782 * t1025 + t802 * t1024 + t821 * t1023 + t839 * t1022
+            + t856 * t1021 + t872 * t1020 + t900 * t1005 * t1025 + t901 * t1004 * t1024
+            + t902 * t1003 * t1023 + t903 * t1002 * t1022 + t904 * t1001 * t1021
+            + t905 * t1000 * t1020,
+        2.0 * t784 * t1015 - 2.0 * s5_11 - p.q_weight[10] + 2.0 * t804 * t1014
+            + 2.0 * t823 * t1013 + 2.0 * t841 * t1012 + 2.0 * dq6 * t857 * t1011
+            + 2.0 * t873 * t1010 + t900 * t1015 * t1015 + t901 * t1014 * t1014
+            + t902 * t1013 * t1013 + t903 * t1012 * t1012 + t904 * t1011 * t1011
+            + t905 * t1010 * t1010,
+        t785 * t1015 - s5_12 - s6_11 + t805 * t1014 + t824 * t1013 + t842 * t1012
+            + t858 * t1011 + t784 * t1025 + t804 * t1024 + t823 * t1023 + t841 * t1022
+            + dq6 * t857 * t1021 + t873 * t1020 + t900 * t1015 * t1025
+            + t901 * t1014 * t1024 + t902 * t1013 * t1023 + t903 * t1012 * t1022
+            + t904 * t1011 * t1021 + t905 * t1010 * t1020,
+        2.0 * t785 * t1025 - 2.0 * s6_12 - p.q_weight[11] + 2.0 * t805 * t1024
+            + 2.0 * t824 * t1023 + 2.0 * t842 * t1022 + 2.0 * t858 * t1021
+            + t900 * t1025 * t1025 + t901 * t1024 * t1024 + t902 * t1023 * t1023
+            + t903 * t1022 * t1022 + t904 * t1021 * t1021 + t905 * t1020 * t1020,
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -6719,455 +6504,383 @@ pub fn control(
     let t7 = q5.sin();
     let t8 = q6.cos();
     let t9 = q6.sin();
-    let t10 = t0 * t2;
-    let t11 = t1 * t3;
-    let t12 = t10 - t11;
-    let t13 = p.o3x * t0;
-    let t14 = -t0 * t3 - t1 * t2;
-    let t15 = p.o3x * t1;
-    let t16 = t0 * t2 * t4;
-    let t17 = t0 * t3 * t5;
-    let t18 = t1 * t2 * t5;
-    let t19 = t1 * t3 * t4;
-    let t20 = t16 - t17 - t18 - t19;
-    let t21 = t0 * t2 * t5;
-    let t22 = t0 * t3 * t4;
-    let t23 = t1 * t2 * t4;
-    let t24 = t1 * t3 * t5;
-    let t25 = t21 + t22 + t23 - t24;
-    let t26 = p.o4x * t0 * t2;
-    let t27 = p.o4x * t1 * t3;
-    let t28 = p.o4z * t0 * t3;
-    let t29 = p.o4z * t1 * t2;
-    let t30 = t13 + t26 - t27 + t28 + t29;
-    let t31 = t24 - t21 - t22 - t23;
-    let t32 = p.o4x * t0 * t3;
-    let t33 = p.o4x * t1 * t2;
-    let t34 = p.o4z * t0 * t2;
-    let t35 = p.o4z * t1 * t3;
-    let t36 = p.o2z - t15 - t32 - t33 + t34 - t35;
-    let t37 = t0 * t2 * t4 * t6;
-    let t38 = t0 * t3 * t5 * t6;
-    let t39 = t1 * t2 * t5 * t6;
-    let t40 = t1 * t3 * t4 * t6;
-    let t41 = t37 - t38 - t39 - t40;
-    let t42 = p.o5x * t0 * t2 * t4;
-    let t43 = p.o5x * t0 * t3 * t5;
-    let t44 = p.o5x * t1 * t2 * t5;
-    let t45 = p.o5x * t1 * t3 * t4;
-    let t46 = t13 + t26 - t27 + t28 + t29 + t42 - t43 - t44 - t45;
-    let t47 = t1 * t3 * t5 * t6 - t0 * t2 * t5 * t6 - t0 * t3 * t4 * t6
+    let t10 = t0 * t2 - t1 * t3;
+    let t11 = p.o3x * t0;
+    let t12 = -t0 * t3 - t1 * t2;
+    let t13 = p.o3x * t1;
+    let t14 = t0 * t2 * t4 - t0 * t3 * t5 - t1 * t2 * t5 - t1 * t3 * t4;
+    let t15 = t0 * t2 * t5;
+    let t16 = t0 * t3 * t4;
+    let t17 = t1 * t2 * t4;
+    let t18 = t1 * t3 * t5;
+    let t19 = t15 + t16 + t17 - t18;
+    let t20 = p.o4x * t0 * t2;
+    let t21 = p.o4x * t1 * t3;
+    let t22 = p.o4z * t0 * t3;
+    let t23 = p.o4z * t1 * t2;
+    let t24 = t11 + t20 - t21 + t22 + t23;
+    let t25 = t18 - t15 - t16 - t17;
+    let t26 = p.o4x * t0 * t3;
+    let t27 = p.o4x * t1 * t2;
+    let t28 = p.o4z * t0 * t2;
+    let t29 = p.o4z * t1 * t3;
+    let t30 = p.o2z - t13 - t26 - t27 + t28 - t29;
+    let t31 = t0 * t2 * t4 * t6 - t0 * t3 * t5 * t6 - t1 * t2 * t5 * t6
+        - t1 * t3 * t4 * t6;
+    let t32 = p.o5x * t0 * t2 * t4;
+    let t33 = p.o5x * t0 * t3 * t5;
+    let t34 = p.o5x * t1 * t2 * t5;
+    let t35 = p.o5x * t1 * t3 * t4;
+    let t36 = t11 + t20 - t21 + t22 + t23 + t32 - t33 - t34 - t35;
+    let t37 = t1 * t3 * t5 * t6 - t0 * t2 * t5 * t6 - t0 * t3 * t4 * t6
         - t1 * t2 * t4 * t6;
-    let t48 = t0 * t2 * t5 * t7 + t0 * t3 * t4 * t7 + t1 * t2 * t4 * t7
+    let t38 = t0 * t2 * t5 * t7 + t0 * t3 * t4 * t7 + t1 * t2 * t4 * t7
         - t1 * t3 * t5 * t7;
-    let t49 = p.o5x * t0 * t2 * t5;
-    let t50 = p.o5x * t0 * t3 * t4;
-    let t51 = p.o5x * t1 * t2 * t4;
-    let t52 = p.o5x * t1 * t3 * t5;
-    let t53 = p.o2z - t15 - t32 - t33 + t34 - t35 - t49 - t50 - t51 + t52;
-    let t54 = p.o3x + p.o4x * t2 + p.o4z * t3 + p.o5x * t2 * t4 - p.o5x * t3 * t5
+    let t39 = p.o5x * t0 * t2 * t5;
+    let t40 = p.o5x * t0 * t3 * t4;
+    let t41 = p.o5x * t1 * t2 * t4;
+    let t42 = p.o5x * t1 * t3 * t5;
+    let t43 = p.o2z - t13 - t26 - t27 + t28 - t29 - t39 - t40 - t41 + t42;
+    let t44 = p.o3x + p.o4x * t2 + p.o4z * t3 + p.o5x * t2 * t4 - p.o5x * t3 * t5
         + p.o6x * t2 * t4 * t6 - p.o6x * t3 * t5 * t6;
-    let t55 = p.o4z * t2 - p.o4x * t3 - p.o5x * t2 * t5 - p.o5x * t3 * t4
+    let t45 = p.o4z * t2 - p.o4x * t3 - p.o5x * t2 * t5 - p.o5x * t3 * t4
         - p.o6x * t2 * t5 * t6 - p.o6x * t3 * t4 * t6;
-    let t56 = t0 * t2 * t4 * t7 * t8;
-    let t57 = t0 * t2 * t5 * t9;
-    let t58 = t0 * t3 * t4 * t9;
-    let t59 = t0 * t3 * t5 * t7 * t8;
-    let t60 = t1 * t2 * t4 * t9;
-    let t61 = t1 * t2 * t5 * t7 * t8;
-    let t62 = t1 * t3 * t4 * t7 * t8;
-    let t63 = t1 * t3 * t5 * t9;
-    let t64 = t0 * t2 * t4 * t7 * t9;
-    let t65 = t0 * t2 * t5 * t8;
-    let t66 = t0 * t3 * t4 * t8;
-    let t67 = t0 * t3 * t5 * t7 * t9;
-    let t68 = t1 * t2 * t4 * t8;
-    let t69 = t1 * t2 * t5 * t7 * t9;
-    let t70 = t1 * t3 * t4 * t7 * t9;
-    let t71 = t1 * t3 * t5 * t8;
-    let t72 = p.o6x * t0 * t2 * t4 * t6;
-    let t73 = p.o6x * t0 * t3 * t5 * t6;
-    let t74 = p.o6x * t1 * t2 * t5 * t6;
-    let t75 = p.o6x * t1 * t3 * t4 * t6;
-    let t76 = t13 + t26 - t27 + t28 + t29 + t42 - t43 - t44 - t45 + t72 - t73 - t74
-        - t75;
-    let t77 = t0 * t2 * t4 * t9 + t0 * t2 * t5 * t7 * t8 + t0 * t3 * t4 * t7 * t8
+    let t46 = t11 + t20 - t21 + t22 + t23 + t32 - t33 - t34 - t35
+        + p.o6x * t0 * t2 * t4 * t6 - p.o6x * t0 * t3 * t5 * t6
+        - p.o6x * t1 * t2 * t5 * t6 - p.o6x * t1 * t3 * t4 * t6;
+    let t47 = t0 * t2 * t4 * t9 + t0 * t2 * t5 * t7 * t8 + t0 * t3 * t4 * t7 * t8
         - t0 * t3 * t5 * t9 + t1 * t2 * t4 * t7 * t8 - t1 * t2 * t5 * t9
         - t1 * t3 * t4 * t9 - t1 * t3 * t5 * t7 * t8;
-    let t78 = t0 * t2 * t4 * t8 - t0 * t2 * t5 * t7 * t9 - t0 * t3 * t4 * t7 * t9
+    let t48 = t0 * t2 * t4 * t8 - t0 * t2 * t5 * t7 * t9 - t0 * t3 * t4 * t7 * t9
         - t0 * t3 * t5 * t8 - t1 * t2 * t4 * t7 * t9 - t1 * t2 * t5 * t8
         - t1 * t3 * t4 * t8 + t1 * t3 * t5 * t7 * t9;
-    let t79 = p.o2z - t15 - t32 - t33 + t34 - t35 - t49 - t50 - t51 + t52
+    let t49 = p.o2z - t13 - t26 - t27 + t28 - t29 - t39 - t40 - t41 + t42
         - p.o6x * t0 * t2 * t5 * t6 - p.o6x * t0 * t3 * t4 * t6
         - p.o6x * t1 * t2 * t4 * t6 + p.o6x * t1 * t3 * t5 * t6;
-    let t80 = p.c2x * t0;
-    let t81 = p.c2z * t1;
-    let t82 = t80 + t81;
-    let t83 = p.c3y * t1 * t3 - p.c3y * t0 * t2;
-    let t84 = t13 + p.c3x * t0 * t2 - p.c3x * t1 * t3 + p.c3z * t0 * t3
+    let t50 = p.c2x * t0 + p.c2z * t1;
+    let t51 = p.c3y * t1 * t3 - p.c3y * t0 * t2;
+    let t52 = t11 + p.c3x * t0 * t2 - p.c3x * t1 * t3 + p.c3z * t0 * t3
         + p.c3z * t1 * t2;
-    let t85 = -p.c3y * t0 * t3 - p.c3y * t1 * t2;
-    let t86 = p.c3z + p.o3x * t3;
-    let t87 = -p.c3x - p.o3x * t2;
-    let t88 = p.i3xy * t14;
-    let t89 = p.i3yz * t12;
-    let t90 = p.c4y * t0 * t3 * t5 - p.c4y * t0 * t2 * t4 + p.c4y * t1 * t2 * t5
+    let t53 = -p.c3y * t0 * t3 - p.c3y * t1 * t2;
+    let t54 = p.c3z + p.o3x * t3;
+    let t55 = -p.c3x - p.o3x * t2;
+    let t56 = p.i3xy * t12;
+    let t57 = p.i3yz * t10;
+    let t58 = p.c4y * t0 * t3 * t5 - p.c4y * t0 * t2 * t4 + p.c4y * t1 * t2 * t5
         + p.c4y * t1 * t3 * t4;
-    let t91 = t20 * (p.c4x + t20 * t30 + t31 * t36)
-        - t31 * (p.c4z + t25 * t30 + t20 * t36);
-    let t92 = p.c4y * t1 * t3 * t5 - p.c4y * t0 * t2 * t5 - p.c4y * t0 * t3 * t4
+    let t59 = t14 * (p.c4x + t14 * t24 + t25 * t30)
+        - t25 * (p.c4z + t19 * t24 + t14 * t30);
+    let t60 = p.c4y * t1 * t3 * t5 - p.c4y * t0 * t2 * t5 - p.c4y * t0 * t3 * t4
         - p.c4y * t1 * t2 * t4;
-    let t93 = p.o3x * t2 * t4;
-    let t94 = p.o3x * t3 * t5;
-    let t95 = p.o4x * t4;
-    let t96 = p.o4z * t5;
-    let t97 = p.o4x * t5;
-    let t98 = p.o4z * t4;
-    let t99 = p.c4z + p.o3x * t2 * t5 + p.o3x * t3 * t4 + t97 + t98;
-    let t100 = t94 - p.c4x - t93 - t95 + t96;
-    let t101 = p.c4z + t97 + t98;
-    let t102 = t96 - p.c4x - t95;
-    let t103 = p.i4xy * t31;
-    let t104 = p.i4yz * t20;
-    let t105 = (t0 * t3 * t5 * t7 - t0 * t2 * t4 * t7 + t1 * t2 * t5 * t7
-        + t1 * t3 * t4 * t7) * t46 + t48 * t53;
-    let t106 = p.c5x + t41 * t46 + t47 * t53;
-    let t107 = p.c5z + t25 * t46 + t20 * t53;
-    let t108 = t48 * t107 - t20 * t105;
-    let t109 = t20 * t106 - t47 * t107;
-    let t110 = t47 * t105 - t48 * t106;
-    let t111 = p.o4x * t5 * t6;
-    let t112 = p.o4z * t4 * t6;
-    let t113 = p.c5z * t6;
-    let t114 = p.o3x * t2 * t5 * t6 + p.o3x * t3 * t4 * t6 + t111 + t112 + t113;
-    let t115 = p.o4x * t5 * t7;
-    let t116 = p.o4z * t4 * t7;
-    let t117 = p.c5z * t7;
-    let t118 = -p.o3x * t2 * t5 * t7 - p.o3x * t3 * t4 * t7 - t115 - t116 - t117;
-    let t119 = p.c5x * t6;
-    let t120 = t94 - p.o5x - t93 - t95 + t96 - t119;
-    let t121 = t111 + t112 + t113;
-    let t122 = -t115 - t116 - t117;
-    let t123 = t96 - p.o5x - t95 - t119;
-    let t124 = -p.o5x - t119;
-    let t125 = p.i5xz * t47;
-    let t126 = p.i5yz * t48;
-    let t127 = p.i5zz * t20;
-    let t128 = p.i5xx * t7 + p.i5xy * t6;
-    let t129 = p.i5xy * t7 + p.i5yy * t6;
-    let t130 = p.i5xz * t7;
-    let t131 = p.i5yz * t6;
-    let t132 = t47 * t128;
-    let t133 = t48 * t129;
-    let t134 = t20 * (t130 + t131);
-    let t135 = t7 * t128;
-    let t136 = t6 * t129;
-    let t137 = p.o6x * t7 * t7;
-    let t138 = p.o6x * t6 * t7 * t8;
-    let t139 = p.o6x * t6 * t7 * t9;
-    let t140 = p.c6x + t41 * t76 + t137 + t47 * t79;
-    let t141 = p.c6y + (t57 - t56 + t58 + t59 + t60 + t61 + t62 - t63) * t76 + t138
-        + t77 * t79;
-    let t142 = p.c6z + (t64 + t65 + t66 - t67 + t68 - t69 - t70 - t71) * t76 - t139
-        + t78 * t79;
-    let t143 = t77 * t142 - t78 * t141;
-    let t144 = t78 * t140 - t47 * t142;
-    let t145 = t47 * t141 - t77 * t140;
-    let t146 = p.c6x + t137 + (t2 * t4 * t6 - t3 * t5 * t6) * t54
-        + (-t3 * t4 * t6 - t2 * t5 * t6) * t55;
-    let t147 = p.c6y + t138
-        + (t2 * t5 * t9 - t2 * t4 * t7 * t8 + t3 * t4 * t9 + t3 * t5 * t7 * t8) * t54
-        + (t2 * t4 * t9 + t2 * t5 * t7 * t8 + t3 * t4 * t7 * t8 - t3 * t5 * t9) * t55;
-    let t148 = p.c6z - t139
-        + (t2 * t4 * t7 * t9 + t2 * t5 * t8 + t3 * t4 * t8 - t3 * t5 * t7 * t9) * t54
-        + (t2 * t4 * t8 - t2 * t5 * t7 * t9 - t3 * t4 * t7 * t9 - t3 * t5 * t8) * t55;
-    let t149 = t6 * t8 * t148 + t6 * t9 * t147;
-    let t150 = -t6 * t9 * t146 - t7 * t148;
-    let t151 = t7 * t147 - t6 * t8 * t146;
-    let t152 = p.c6y * t6 * t9;
-    let t153 = p.c6z * t6 * t8;
-    let t154 = t111 + t112 + t152 + t153;
-    let t155 = p.o5x * t9;
-    let t156 = p.o6x * t6 * t9;
-    let t157 = p.c6x * t6 * t9;
-    let t158 = p.c6z * t7;
-    let t159 = p.o4z * t5 * t9 - p.o4x * t4 * t9 - p.o4x * t5 * t7 * t8
-        - p.o4z * t4 * t7 * t8 - t155 - t156 - t157 - t158;
-    let t160 = p.o5x * t8;
-    let t161 = p.o6x * t6 * t8;
-    let t162 = p.c6x * t6 * t8;
-    let t163 = p.c6y * t7;
-    let t164 = p.o4x * t5 * t7 * t9 - p.o4x * t4 * t8 + p.o4z * t4 * t7 * t9
-        + p.o4z * t5 * t8 - t160 - t161 - t162 + t163;
-    let t165 = t152 + t153;
-    let t166 = -t155 - t156 - t157 - t158;
-    let t167 = t163 - t160 - t161 - t162;
-    let t168 = p.c6z * t9 - p.c6y * t8;
-    let t169 = p.o6x * t8 + p.c6x * t8;
-    let t170 = -p.o6x * t9 - p.c6x * t9;
-    let t171 = p.i6xx * t47;
-    let t172 = p.i6xy * t77;
-    let t173 = p.i6xz * t78;
-    let t174 = p.i6xx * t7;
-    let t175 = p.i6xy * t6 * t8;
-    let t176 = p.i6xz * t6 * t9;
-    let t177 = t174 + t175 - t176;
-    let t178 = p.i6xy * t7 + p.i6yy * t6 * t8 - p.i6yz * t6 * t9;
-    let t179 = p.i6xz * t7 + p.i6yz * t6 * t8 - p.i6zz * t6 * t9;
-    let t180 = p.i6xy * t9;
-    let t181 = p.i6xz * t8;
-    let t182 = t180 + t181;
-    let t183 = p.i6yy * t9 + p.i6yz * t8;
-    let t184 = p.i6yz * t9 + p.i6zz * t8;
-    let t185 = t47 * t177;
-    let t186 = t77 * t178;
-    let t187 = t78 * t179;
-    let t188 = t7 * t177;
-    let t189 = t6 * t8 * t178;
-    let t190 = t6 * t9 * t179;
-    let t191 = t7 * t182;
-    let t192 = t6 * t8 * t183;
-    let t193 = t6 * t9 * t184;
-    let t194 = p.i2yz * t0 - p.i2xy * t1
-        + p.m2 * (p.c2x * p.c2y * t1 - p.c2y * p.c2z * t0) + t88 + t89
-        + p.m3 * (t83 * t86 + t85 * t87) + t103 + t104 + p.m4 * (t90 * t99 + t92 * t100)
-        + p.m5 * (t108 * t114 + t109 * t118 + t110 * t120) + t132 + t133 + t134
-        + p.m6 * (t143 * t149 + t144 * t150 + t145 * t151) + t185 + t186 + t187;
-    let t195 = t88 + t89 + p.m3 * (p.c3z * t83 - p.c3x * t85) + t103 + t104
-        + p.m4 * (t90 * t101 + t92 * t102) + t132 + t133 + t134
-        + p.m5 * (t108 * t121 + t109 * t122 + t110 * t123) + t185 + t186 + t187
-        + p.m6 * (t143 * t154 + t144 * t159 + t145 * t164);
-    let t196 = t103 + t104 + p.m4 * (p.c4z * t90 - p.c4x * t92) + t132 + t133 + t134
-        + p.m5 * (p.c5z * t6 * t108 - p.c5z * t7 * t109 + t110 * t124) + t185 + t186
-        + t187 + p.m6 * (t143 * t165 + t144 * t166 + t145 * t167);
-    let t197 = t125 + t126 + t127 + p.m5 * p.c5x * t109
-        + p.m6 * (t143 * t168 + t144 * t169 + t145 * t170) + t47 * t182 + t77 * t183
-        + t78 * t184;
-    let t198 = t171 + t172 + t173 + p.m6 * (p.c6y * t145 - p.c6z * t144);
-    let t199 = p.m6 * p.c6y * p.c6y;
-    let t200 = t38 - t37 + t39 + t40;
-    let t201 = p.c3x * (t11 - t10);
-    let t202 = p.c3z * t14;
-    let t203 = p.c4x * (t17 - t16 + t18 + t19);
-    let t204 = p.c4z * t31;
-    let t205 = p.c5x * t200;
-    let t206 = p.c5z * t31;
-    let t207 = p.c6x * t200;
-    let t208 = p.c6y * (t56 - t57 - t58 - t59 - t60 - t61 - t62 + t63);
-    let t209 = p.c6z * (t67 - t64 - t65 - t66 - t68 + t69 + t70 + t71);
-    let t210 = p.i1zz + p.m1 * (p.c1y * p.c1y + p.c1x * p.c1x)
-        + p.m2 * (p.c2y * p.c2y * t0 * t0 + t82 * t82 + p.c2y * p.c2y * t1 * t1)
+    let t61 = p.o3x * t2 * t4;
+    let t62 = p.o3x * t3 * t5;
+    let t63 = p.o4x * t4;
+    let t64 = p.o4z * t5;
+    let t65 = p.o4x * t5;
+    let t66 = p.o4z * t4;
+    let t67 = p.c4z + p.o3x * t2 * t5 + p.o3x * t3 * t4 + t65 + t66;
+    let t68 = t62 - p.c4x - t61 - t63 + t64;
+    let t69 = p.c4z + t65 + t66;
+    let t70 = t64 - p.c4x - t63;
+    let t71 = p.i4xy * t25;
+    let t72 = p.i4yz * t14;
+    let t73 = (t0 * t3 * t5 * t7 - t0 * t2 * t4 * t7 + t1 * t2 * t5 * t7
+        + t1 * t3 * t4 * t7) * t36 + t38 * t43;
+    let t74 = p.c5x + t31 * t36 + t37 * t43;
+    let t75 = p.c5z + t19 * t36 + t14 * t43;
+    let t76 = t38 * t75 - t14 * t73;
+    let t77 = t14 * t74 - t37 * t75;
+    let t78 = t37 * t73 - t38 * t74;
+    let t79 = p.o4x * t5 * t6;
+    let t80 = p.o4z * t4 * t6;
+    let t81 = p.c5z * t6;
+    let t82 = p.o3x * t2 * t5 * t6 + p.o3x * t3 * t4 * t6 + t79 + t80 + t81;
+    let t83 = p.o4x * t5 * t7;
+    let t84 = p.o4z * t4 * t7;
+    let t85 = p.c5z * t7;
+    let t86 = -p.o3x * t2 * t5 * t7 - p.o3x * t3 * t4 * t7 - t83 - t84 - t85;
+    let t87 = p.c5x * t6;
+    let t88 = t62 - p.o5x - t61 - t63 + t64 - t87;
+    let t89 = t79 + t80 + t81;
+    let t90 = -t83 - t84 - t85;
+    let t91 = t64 - p.o5x - t63 - t87;
+    let t92 = -p.o5x - t87;
+    let t93 = p.i5xz * t37;
+    let t94 = p.i5yz * t38;
+    let t95 = p.i5zz * t14;
+    let t96 = p.i5xx * t7 + p.i5xy * t6;
+    let t97 = p.i5xy * t7 + p.i5yy * t6;
+    let t98 = p.i5xz * t7;
+    let t99 = p.i5yz * t6;
+    let t100 = t37 * t96;
+    let t101 = t38 * t97;
+    let t102 = t14 * (t98 + t99);
+    let t103 = t7 * t96;
+    let t104 = t6 * t97;
+    let t105 = p.o6x * t7 * t7;
+    let t106 = p.o6x * t6 * t7 * t8;
+    let t107 = p.o6x * t6 * t7 * t9;
+    let t108 = p.c6x + t31 * t46 + t105 + t37 * t49;
+    let t109 = p.c6y
+        + (t0 * t2 * t5 * t9 - t0 * t2 * t4 * t7 * t8 + t0 * t3 * t4 * t9
+            + t0 * t3 * t5 * t7 * t8 + t1 * t2 * t4 * t9 + t1 * t2 * t5 * t7 * t8
+            + t1 * t3 * t4 * t7 * t8 - t1 * t3 * t5 * t9) * t46 + t106 + t47 * t49;
+    let t110 = p.c6z
+        + (t0 * t2 * t4 * t7 * t9 + t0 * t2 * t5 * t8 + t0 * t3 * t4 * t8
+            - t0 * t3 * t5 * t7 * t9 + t1 * t2 * t4 * t8 - t1 * t2 * t5 * t7 * t9
+            - t1 * t3 * t4 * t7 * t9 - t1 * t3 * t5 * t8) * t46 - t107 + t48 * t49;
+    let t111 = t47 * t110 - t48 * t109;
+    let t112 = t48 * t108 - t37 * t110;
+    let t113 = t37 * t109 - t47 * t108;
+    let t114 = p.c6x + t105 + (t2 * t4 * t6 - t3 * t5 * t6) * t44
+        + (-t3 * t4 * t6 - t2 * t5 * t6) * t45;
+    let t115 = p.c6y + t106
+        + (t2 * t5 * t9 - t2 * t4 * t7 * t8 + t3 * t4 * t9 + t3 * t5 * t7 * t8) * t44
+        + (t2 * t4 * t9 + t2 * t5 * t7 * t8 + t3 * t4 * t7 * t8 - t3 * t5 * t9) * t45;
+    let t116 = p.c6z - t107
+        + (t2 * t4 * t7 * t9 + t2 * t5 * t8 + t3 * t4 * t8 - t3 * t5 * t7 * t9) * t44
+        + (t2 * t4 * t8 - t2 * t5 * t7 * t9 - t3 * t4 * t7 * t9 - t3 * t5 * t8) * t45;
+    let t117 = t6 * t8 * t116 + t6 * t9 * t115;
+    let t118 = -t6 * t9 * t114 - t7 * t116;
+    let t119 = t7 * t115 - t6 * t8 * t114;
+    let t120 = p.c6y * t6 * t9;
+    let t121 = p.c6z * t6 * t8;
+    let t122 = t79 + t80 + t120 + t121;
+    let t123 = p.o5x * t9;
+    let t124 = p.o6x * t6 * t9;
+    let t125 = p.c6x * t6 * t9;
+    let t126 = p.c6z * t7;
+    let t127 = p.o4z * t5 * t9 - p.o4x * t4 * t9 - p.o4x * t5 * t7 * t8
+        - p.o4z * t4 * t7 * t8 - t123 - t124 - t125 - t126;
+    let t128 = p.o5x * t8;
+    let t129 = p.o6x * t6 * t8;
+    let t130 = p.c6x * t6 * t8;
+    let t131 = p.c6y * t7;
+    let t132 = p.o4x * t5 * t7 * t9 - p.o4x * t4 * t8 + p.o4z * t4 * t7 * t9
+        + p.o4z * t5 * t8 - t128 - t129 - t130 + t131;
+    let t133 = t120 + t121;
+    let t134 = -t123 - t124 - t125 - t126;
+    let t135 = t131 - t128 - t129 - t130;
+    let t136 = p.o6x + p.c6x;
+    let t137 = p.c6z * t9;
+    let t138 = p.c6y * t8;
+    let t139 = t137 - t138;
+    let t140 = p.o6x * t8 + p.c6x * t8;
+    let t141 = -p.o6x * t9 - p.c6x * t9;
+    let t142 = p.i6xx * t37;
+    let t143 = p.i6xy * t47;
+    let t144 = p.i6xz * t48;
+    let t145 = p.i6xx * t7;
+    let t146 = p.i6xy * t6 * t8;
+    let t147 = p.i6xz * t6 * t9;
+    let t148 = t145 + t146 - t147;
+    let t149 = p.i6xy * t7 + p.i6yy * t6 * t8 - p.i6yz * t6 * t9;
+    let t150 = p.i6xz * t7 + p.i6yz * t6 * t8 - p.i6zz * t6 * t9;
+    let t151 = p.i6xy * t9;
+    let t152 = p.i6xz * t8;
+    let t153 = t151 + t152;
+    let t154 = p.i6yy * t9 + p.i6yz * t8;
+    let t155 = p.i6yz * t9 + p.i6zz * t8;
+    let t156 = t37 * t148;
+    let t157 = t47 * t149;
+    let t158 = t48 * t150;
+    let t159 = t7 * t148;
+    let t160 = t6 * t8 * t149;
+    let t161 = t6 * t9 * t150;
+    let t162 = t7 * t153;
+    let t163 = t6 * t8 * t154;
+    let t164 = t6 * t9 * t155;
+    let t165 = p.c6z * p.c6z;
+    let t166 = p.c6y * p.c6y;
+    let t167 = p.c6y * t9;
+    let t168 = p.c6z * t8;
+    let t169 = -t167 - t168;
+    let t170 = t138 - t137;
+    let t171 = -p.o6x - p.c6x;
+    let t172 = t167 + t168;
+    let t173 = p.m4 * p.c4x;
+    let t174 = p.m4 * p.c4z;
+    let t175 = p.m5 * p.c5z;
+    let t176 = p.m6 * t169 - t174 - t175;
+    let t177 = -p.m4 - p.m5 - p.m6;
+    let t178 = p.m3 * p.c3x;
+    let t179 = p.m5 * p.c5x;
+    let t180 = t7 * t136 + t6 * t170;
+    let t181 = t4
+        * (p.g * t6 * (p.m6 * t171 - t179) + p.g * p.m6 * t7 * t170
+            + p.g * (p.o5x * (-p.m5 - p.m6) - t173));
+    let t182 = p.g * t5 * t176;
+    let t183 = t2 * (t181 + t182 + p.g * (p.o4x * t177 - t178));
+    let t184 = p.g * t6 * (p.m6 * t136 + t179) + p.g * p.m6 * t7 * t139
+        + p.g * (t173 + p.o5x * (p.m5 + p.m6));
+    let t185 = t5 * t184;
+    let t186 = p.g * t4 * t176;
+    let t187 = t185 + t186 + p.g * (p.o4z * t177 - p.m3 * p.c3z);
+    let t188 = t3 * t187;
+    let t189 = t2 * t187;
+    let t190 = t4 * t184;
+    let t191 = p.g * t5 * (t174 + t175 + p.m6 * t172);
+    let t192 = t3 * (t190 + t191 + p.g * (t178 + p.o4x * (p.m4 + p.m5 + p.m6)));
+    let t193 = t185 + t186;
+    let t194 = p.g * p.m6 * t5 * t139 + p.g * p.m6 * t4 * t7 * t169;
+    let t195 = p.i1zz + p.m1 * (p.c1y * p.c1y + p.c1x * p.c1x)
+        + p.m2 * (p.c2y * p.c2y * t0 * t0 + t50 * t50 + p.c2y * p.c2y * t1 * t1)
         - t1 * (p.i2xz * t0 - p.i2xx * t1) + t0 * (p.i2zz * t0 - p.i2xz * t1)
-        + p.m3 * (t83 * t83 + t84 * t84 + t85 * t85)
-        + t14 * (p.i3xx * t14 + p.i3xz * t12) + t12 * (p.i3xz * t14 + p.i3zz * t12)
-        + p.m4 * (t90 * t90 + t91 * t91 + t92 * t92)
-        + t31 * (p.i4xx * t31 + p.i4xz * t20) + t20 * (p.i4xz * t31 + p.i4zz * t20)
-        + p.m5 * (t108 * t108 + t109 * t109 + t110 * t110)
-        + t47 * (p.i5xx * t47 + p.i5xy * t48 + p.i5xz * t20)
-        + t48 * (p.i5xy * t47 + p.i5yy * t48 + p.i5yz * t20) + t20 * (t125 + t126 + t127)
-        + p.m6 * (t143 * t143 + t144 * t144 + t145 * t145) + t47 * (t171 + t172 + t173)
-        + t77 * (p.i6xy * t47 + p.i6yy * t77 + p.i6yz * t78)
-        + t78 * (p.i6xz * t47 + p.i6yz * t77 + p.i6zz * t78);
-    let t211 = 1.0 / t210;
-    let t212 = p.i2yy + p.i3yy + p.i4yy + p.m2 * (p.c2z * p.c2z + p.c2x * p.c2x)
-        + p.m3 * (t86 * t86 + t87 * t87) + p.m4 * (t99 * t99 + t100 * t100)
-        + p.m5 * (t114 * t114 + t118 * t118 + t120 * t120) + t135 + t136
-        + p.m6 * (t149 * t149 + t150 * t150 + t151 * t151) + t188 + t189 - t190
-        - t194 * t194 * t210 * t211 * t211;
-    let t213 = 1.0 / t212;
-    let t214 = p.i3yy + p.i4yy + p.m3 * (p.c3z * t86 - p.c3x * t87)
-        + p.m4 * (t99 * t101 + t100 * t102) + t135 + t136
-        + p.m5 * (t114 * t121 + t118 * t122 + t120 * t123) + t188 + t189 - t190
-        + p.m6 * (t149 * t154 + t150 * t159 + t151 * t164)
-        - t194 * t195 * t210 * t211 * t211;
-    let t215 = p.i4yy + p.m4 * (p.c4z * t99 - p.c4x * t100) + t135 + t136
-        + p.m5 * (p.c5z * t6 * t114 - p.c5z * t7 * t118 + t120 * t124) + t188 + t189
-        - t190 + p.m6 * (t149 * t165 + t150 * t166 + t151 * t167)
-        - t194 * t196 * t210 * t211 * t211;
-    let t216 = t130 + t131 + p.m5 * p.c5x * t118
-        + p.m6 * (t149 * t168 + t150 * t169 + t151 * t170) + t191 + t192 - t193
-        - t194 * t197 * t210 * t211 * t211;
-    let t217 = t174 + t175 - t176 + p.m6 * (p.c6y * t151 - p.c6z * t150)
-        - t194 * t198 * t210 * t211 * t211;
-    let t218 = p.i3yy + p.i4yy + p.m3 * (p.c3z * p.c3z + p.c3x * p.c3x)
-        + p.m4 * (t101 * t101 + t102 * t102) + t135 + t136
-        + p.m5 * (t121 * t121 + t122 * t122 + t123 * t123) + t188 + t189 - t190
-        + p.m6 * (t154 * t154 + t159 * t159 + t164 * t164)
-        - t195 * t195 * t210 * t211 * t211 - t212 * t213 * t213 * t214 * t214;
-    let t219 = 1.0 / t218;
-    let t220 = p.i4yy + p.m4 * (p.c4z * t101 - p.c4x * t102) + t135 + t136
-        + p.m5 * (p.c5z * t6 * t121 - p.c5z * t7 * t122 + t123 * t124) + t188 + t189
-        - t190 + p.m6 * (t154 * t165 + t159 * t166 + t164 * t167)
-        - t195 * t196 * t210 * t211 * t211 - t212 * t213 * t213 * t214 * t215;
-    let t221 = t130 + t131 + p.m5 * p.c5x * t122 + t191 + t192 - t193
-        + p.m6 * (t154 * t168 + t159 * t169 + t164 * t170)
-        - t195 * t197 * t210 * t211 * t211 - t212 * t213 * t213 * t214 * t216;
-    let t222 = t174 + t175 - t176 + p.m6 * (p.c6y * t164 - p.c6z * t159)
-        - t195 * t198 * t210 * t211 * t211 - t212 * t213 * t213 * t214 * t217;
-    let t223 = p.i4yy + p.m4 * (p.c4z * p.c4z + p.c4x * p.c4x) + t135 + t136
-        + p.m5 * (p.c5z * p.c5z * t6 * t6 + p.c5z * p.c5z * t7 * t7 + t124 * t124) + t188
-        + t189 - t190 + p.m6 * (t165 * t165 + t166 * t166 + t167 * t167)
-        - t196 * t196 * t210 * t211 * t211 - t212 * t213 * t213 * t215 * t215
-        - t218 * t219 * t219 * t220 * t220;
-    let t224 = 1.0 / t223;
-    let t225 = t130 + t131 - p.m5 * p.c5x * p.c5z * t7 + t191 + t192 - t193
-        + p.m6 * (t165 * t168 + t166 * t169 + t167 * t170)
-        - t196 * t197 * t210 * t211 * t211 - t212 * t213 * t213 * t215 * t216
-        - t218 * t219 * t219 * t220 * t221;
-    let t226 = t174 + t175 - t176 - p.o5x * p.m6 * p.c6y * t8 + p.o5x * p.m6 * p.c6z * t9
-        - p.o6x * p.m6 * p.c6y * t6 * t8 + p.o6x * p.m6 * p.c6z * t6 * t9
-        - p.m6 * p.c6x * p.c6y * t6 * t8 + p.m6 * p.c6x * p.c6z * t6 * t9
-        + p.m6 * p.c6y * p.c6y * t7 + p.m6 * p.c6z * p.c6z * t7
-        - t196 * t198 * t210 * t211 * t211 - t212 * t213 * t213 * t215 * t217
-        - t218 * t219 * t219 * t220 * t222;
-    let t227 = p.i5zz + p.i6zz + p.m5 * p.c5x * p.c5x + 2.0 * p.o6x * p.m6 * p.c6x
-        + p.o6x * p.o6x * p.m6 + p.m6 * p.c6x * p.c6x
-        - 2.0 * p.m6 * p.c6y * p.c6z * t8 * t9 + t199 - p.m6 * p.c6y * p.c6y * t9 * t9
-        + p.m6 * p.c6z * p.c6z * t9 * t9 + p.i6yy * t9 * t9 + 2.0 * p.i6yz * t8 * t9
-        - p.i6zz * t9 * t9 - t197 * t197 * t210 * t211 * t211
-        - t212 * t213 * t213 * t216 * t216 - t218 * t219 * t219 * t221 * t221
-        - t223 * t224 * t224 * t225 * t225;
-    let t228 = 1.0 / t227;
-    let t229 = t180 + t181 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
-        - p.m6 * p.c6x * p.c6y * t9 - p.m6 * p.c6x * p.c6z * t8
-        - t197 * t198 * t210 * t211 * t211 - t212 * t213 * t213 * t216 * t217
-        - t218 * t219 * t219 * t221 * t222 - t223 * t224 * t224 * t225 * t226;
-    let t230 = 1.0
-        / (p.i6xx + t199 + p.m6 * p.c6z * p.c6z - t198 * t198 * t210 * t211 * t211
-            - t212 * t213 * t213 * t217 * t217 - t218 * t219 * t219 * t222 * t222
-            - t223 * t224 * t224 * t226 * t226 - t227 * t228 * t228 * t229 * t229);
-    let t231 = -t194 * t211;
-    let t232 = -t195 * t211 - t213 * t214 * t231;
-    let t233 = -t213 * t214;
-    let t234 = -t196 * t211 - t213 * t215 * t231 - t219 * t220 * t232;
-    let t235 = -t213 * t215 - t219 * t220 * t233;
-    let t236 = -t219 * t220;
-    let t237 = -t197 * t211 - t213 * t216 * t231 - t219 * t221 * t232
-        - t224 * t225 * t234;
-    let t238 = -t213 * t216 - t219 * t221 * t233 - t224 * t225 * t235;
-    let t239 = -t219 * t221 - t224 * t225 * t236;
-    let t240 = -t224 * t225;
-    let t241 = -t198 * t211 - t213 * t217 * t231 - t219 * t222 * t232
-        - t224 * t226 * t234 - t228 * t229 * t237;
-    let t242 = -t213 * t217 - t219 * t222 * t233 - t224 * t226 * t235
-        - t228 * t229 * t238;
-    let t243 = -t219 * t222 - t224 * t226 * t236 - t228 * t229 * t239;
-    let t244 = -t224 * t226 - t228 * t229 * t240;
-    let t245 = -t228 * t229;
-    let t246 = t213 * t231 + t219 * t232 * t233 + t224 * t234 * t235 + t228 * t237 * t238
-        + t230 * t241 * t242;
-    let t247 = t219 * t232 + t224 * t234 * t236 + t228 * t237 * t239
-        + t230 * t241 * t243;
-    let t248 = t224 * t234 + t228 * t237 * t240 + t230 * t241 * t244;
-    let t249 = t228 * t237 + t230 * t241 * t245;
-    let t250 = t230 * t241;
-    let t251 = t219 * t233 + t224 * t235 * t236 + t228 * t238 * t239
-        + t230 * t242 * t243;
-    let t252 = t224 * t235 + t228 * t238 * t240 + t230 * t242 * t244;
-    let t253 = t228 * t238 + t230 * t242 * t245;
-    let t254 = t230 * t242;
-    let t255 = t224 * t236 + t228 * t239 * t240 + t230 * t243 * t244;
-    let t256 = t228 * t239 + t230 * t243 * t245;
-    let t257 = t230 * t243;
-    let t258 = t228 * t240 + t230 * t244 * t245;
-    let t259 = t230 * t244;
-    let t260 = t230 * t245;
-    let t261 = q1 - x_ref[0];
-    let t262 = q2 - x_ref[1];
-    let t263 = q3 - x_ref[2];
-    let t264 = q4 - x_ref[3];
-    let t265 = q5 - x_ref[4];
-    let t266 = q6 - x_ref[5];
-    let t267 = dq1 - x_ref[6];
-    let t268 = dq2 - x_ref[7];
-    let t269 = dq3 - x_ref[8];
-    let t270 = dq4 - x_ref[9];
-    let t271 = dq5 - x_ref[10];
-    let t272 = dq6 - x_ref[11];
-    let t273 = s1_7 * t261 + s2_7 * t262 + s3_7 * t263 + s4_7 * t264 + s5_7 * t265
-        + s6_7 * t266 + s7_7 * t267 + s7_8 * t268 + s7_9 * t269 + s7_10 * t270
-        + s7_11 * t271 + s7_12 * t272;
-    let t274 = s1_8 * t261 + s2_8 * t262 + s3_8 * t263 + s4_8 * t264 + s5_8 * t265
-        + s6_8 * t266 + s7_8 * t267 + s8_8 * t268 + s8_9 * t269 + s8_10 * t270
-        + s8_11 * t271 + s8_12 * t272;
-    let t275 = s1_9 * t261 + s2_9 * t262 + s3_9 * t263 + s4_9 * t264 + s5_9 * t265
-        + s6_9 * t266 + s7_9 * t267 + s8_9 * t268 + s9_9 * t269 + s9_10 * t270
-        + s9_11 * t271 + s9_12 * t272;
-    let t276 = s1_10 * t261 + s2_10 * t262 + s3_10 * t263 + s4_10 * t264 + s5_10 * t265
-        + s6_10 * t266 + s7_10 * t267 + s8_10 * t268 + s9_10 * t269 + s10_10 * t270
-        + s10_11 * t271 + s10_12 * t272;
-    let t277 = s1_11 * t261 + s2_11 * t262 + s3_11 * t263 + s4_11 * t264 + s5_11 * t265
-        + s6_11 * t266 + s7_11 * t267 + s8_11 * t268 + s9_11 * t269 + s10_11 * t270
-        + s11_11 * t271 + s11_12 * t272;
-    let t278 = s1_12 * t261 + s2_12 * t262 + s3_12 * t263 + s4_12 * t264 + s5_12 * t265
-        + s6_12 * t266 + s7_12 * t267 + s8_12 * t268 + s9_12 * t269 + s10_12 * t270
-        + s11_12 * t271 + s12_12 * t272;
+        + p.m3 * (t51 * t51 + t52 * t52 + t53 * t53)
+        + t12 * (p.i3xx * t12 + p.i3xz * t10) + t10 * (p.i3xz * t12 + p.i3zz * t10)
+        + p.m4 * (t58 * t58 + t59 * t59 + t60 * t60)
+        + t25 * (p.i4xx * t25 + p.i4xz * t14) + t14 * (p.i4xz * t25 + p.i4zz * t14)
+        + p.m5 * (t76 * t76 + t77 * t77 + t78 * t78)
+        + t37 * (p.i5xx * t37 + p.i5xy * t38 + p.i5xz * t14)
+        + t38 * (p.i5xy * t37 + p.i5yy * t38 + p.i5yz * t14) + t14 * (t93 + t94 + t95)
+        + p.m6 * (t111 * t111 + t112 * t112 + t113 * t113) + t37 * (t142 + t143 + t144)
+        + t47 * (p.i6xy * t37 + p.i6yy * t47 + p.i6yz * t48)
+        + t48 * (p.i6xz * t37 + p.i6yz * t47 + p.i6zz * t48);
+    let t196 = 1.0 / t195;
+    let t197 = (p.i2yz * t0 - p.i2xy * t1
+        + p.m2 * (p.c2x * p.c2y * t1 - p.c2y * p.c2z * t0) + t56 + t57
+        + p.m3 * (t51 * t54 + t53 * t55) + t71 + t72 + p.m4 * (t58 * t67 + t60 * t68)
+        + p.m5 * (t76 * t82 + t77 * t86 + t78 * t88) + t100 + t101 + t102
+        + p.m6 * (t111 * t117 + t112 * t118 + t113 * t119) + t156 + t157 + t158) * t196;
+    let t198 = (t56 + t57 + p.m3 * (p.c3z * t51 - p.c3x * t53) + t71 + t72
+        + p.m4 * (t58 * t69 + t60 * t70) + t100 + t101 + t102
+        + p.m5 * (t76 * t89 + t77 * t90 + t78 * t91) + t156 + t157 + t158
+        + p.m6 * (t111 * t122 + t112 * t127 + t113 * t132)) * t196;
+    let t199 = (t71 + t72 + p.m4 * (p.c4z * t58 - p.c4x * t60) + t100 + t101 + t102
+        + p.m5 * (p.c5z * t6 * t76 - p.c5z * t7 * t77 + t78 * t92) + t156 + t157 + t158
+        + p.m6 * (t111 * t133 + t112 * t134 + t113 * t135)) * t196;
+    let t200 = (t93 + t94 + t95 + p.m5 * p.c5x * t77
+        + p.m6 * (t111 * t139 + t112 * t140 + t113 * t141) + t37 * t153 + t47 * t154
+        + t48 * t155) * t196;
+    let t201 = (t142 + t143 + t144 + p.m6 * (p.c6y * t113 - p.c6z * t112)) * t196;
+    let t202 = p.i2yy + p.i3yy + p.i4yy + p.m2 * (p.c2z * p.c2z + p.c2x * p.c2x)
+        + p.m3 * (t54 * t54 + t55 * t55) + p.m4 * (t67 * t67 + t68 * t68)
+        + p.m5 * (t82 * t82 + t86 * t86 + t88 * t88) + t103 + t104
+        + p.m6 * (t117 * t117 + t118 * t118 + t119 * t119) + t159 + t160 - t161
+        - t195 * t197 * t197;
+    let t203 = 1.0 / t202;
+    let t204 = t203
+        * (p.i3yy + p.i4yy + p.m3 * (p.c3z * t54 - p.c3x * t55)
+            + p.m4 * (t67 * t69 + t68 * t70) + t103 + t104
+            + p.m5 * (t82 * t89 + t86 * t90 + t88 * t91) + t159 + t160 - t161
+            + p.m6 * (t117 * t122 + t118 * t127 + t119 * t132) - t195 * t197 * t198);
+    let t205 = t203
+        * (p.i4yy + p.m4 * (p.c4z * t67 - p.c4x * t68) + t103 + t104
+            + p.m5 * (p.c5z * t6 * t82 - p.c5z * t7 * t86 + t88 * t92) + t159 + t160
+            - t161 + p.m6 * (t117 * t133 + t118 * t134 + t119 * t135)
+            - t195 * t197 * t199);
+    let t206 = t203
+        * (t98 + t99 + p.m5 * p.c5x * t86
+            + p.m6 * (t117 * t139 + t118 * t140 + t119 * t141) + t162 + t163 - t164
+            - t195 * t197 * t200);
+    let t207 = t203
+        * (t145 + t146 - t147 + p.m6 * (p.c6y * t119 - p.c6z * t118)
+            - t195 * t197 * t201);
+    let t208 = p.i3yy + p.i4yy + p.m3 * (p.c3z * p.c3z + p.c3x * p.c3x)
+        + p.m4 * (t69 * t69 + t70 * t70) + t103 + t104
+        + p.m5 * (t89 * t89 + t90 * t90 + t91 * t91) + t159 + t160 - t161
+        + p.m6 * (t122 * t122 + t127 * t127 + t132 * t132) - t195 * t198 * t198
+        - t202 * t204 * t204;
+    let t209 = 1.0 / t208;
+    let t210 = t209
+        * (p.i4yy + p.m4 * (p.c4z * t69 - p.c4x * t70) + t103 + t104
+            + p.m5 * (p.c5z * t6 * t89 - p.c5z * t7 * t90 + t91 * t92) + t159 + t160
+            - t161 + p.m6 * (t122 * t133 + t127 * t134 + t132 * t135)
+            - t195 * t198 * t199 - t202 * t204 * t205);
+    let t211 = t209
+        * (t98 + t99 + p.m5 * p.c5x * t90 + t162 + t163 - t164
+            + p.m6 * (t122 * t139 + t127 * t140 + t132 * t141) - t195 * t198 * t200
+            - t202 * t204 * t206);
+    let t212 = t209
+        * (t145 + t146 - t147 + p.m6 * (p.c6y * t132 - p.c6z * t127) - t195 * t198 * t201
+            - t202 * t204 * t207);
+    let t213 = p.i4yy + p.m4 * (p.c4z * p.c4z + p.c4x * p.c4x) + t103 + t104
+        + p.m5 * (p.c5z * p.c5z * t6 * t6 + p.c5z * p.c5z * t7 * t7 + t92 * t92) + t159
+        + t160 - t161 + p.m6 * (t133 * t133 + t134 * t134 + t135 * t135)
+        - t195 * t199 * t199 - t202 * t205 * t205 - t208 * t210 * t210;
+    let t214 = 1.0 / t213;
+    let t215 = t214
+        * (t98 + t99 - p.m5 * p.c5x * p.c5z * t7 + t162 + t163 - t164
+            + p.m6 * (t133 * t139 + t134 * t140 + t135 * t141) - t195 * t199 * t200
+            - t202 * t205 * t206 - t208 * t210 * t211);
+    let t216 = t214
+        * (t145 + t146 - t147 - p.o5x * p.m6 * p.c6y * t8 + p.o5x * p.m6 * p.c6z * t9
+            - p.o6x * p.m6 * p.c6y * t6 * t8 + p.o6x * p.m6 * p.c6z * t6 * t9
+            - p.m6 * p.c6x * p.c6y * t6 * t8 + p.m6 * p.c6x * p.c6z * t6 * t9
+            + p.m6 * p.c6y * p.c6y * t7 + p.m6 * p.c6z * p.c6z * t7 - t195 * t199 * t201
+            - t202 * t205 * t207 - t208 * t210 * t212);
+    let t217 = p.i5zz + p.i6zz + p.m5 * p.c5x * p.c5x
+        + t9
+            * (t9 * (p.i6yy - p.i6zz + p.m6 * (t165 - t166))
+                + 2.0 * t8 * (p.i6yz - p.m6 * p.c6y * p.c6z))
+        + p.m6 * (t166 + p.c6x * p.c6x + p.o6x * (p.o6x + 2.0 * p.c6x))
+        - t195 * t200 * t200 - t202 * t206 * t206 - t208 * t211 * t211
+        - t213 * t215 * t215;
+    let t218 = 1.0 / t217;
+    let t219 = t218
+        * (t151 + t152 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
+            - p.m6 * p.c6x * p.c6y * t9 - p.m6 * p.c6x * p.c6z * t8 - t195 * t200 * t201
+            - t202 * t206 * t207 - t208 * t211 * t212 - t213 * t215 * t216);
+    let t220 = q1 - x_ref[0];
+    let t221 = q2 - x_ref[1];
+    let t222 = q3 - x_ref[2];
+    let t223 = q4 - x_ref[3];
+    let t224 = q5 - x_ref[4];
+    let t225 = q6 - x_ref[5];
+    let t226 = dq1 - x_ref[6];
+    let t227 = dq2 - x_ref[7];
+    let t228 = dq3 - x_ref[8];
+    let t229 = dq4 - x_ref[9];
+    let t230 = dq5 - x_ref[10];
+    let t231 = dq6 - x_ref[11];
+    let t232 = s1_7 * t220 + s2_7 * t221 + s3_7 * t222 + s4_7 * t223 + s5_7 * t224
+        + s6_7 * t225 + s7_7 * t226 + s7_8 * t227 + s7_9 * t228 + s7_10 * t229
+        + s7_11 * t230 + s7_12 * t231;
+    let t233 = s1_8 * t220 + s2_8 * t221 + s3_8 * t222 + s4_8 * t223 + s5_8 * t224
+        + s6_8 * t225 + s7_8 * t226 + s8_8 * t227 + s8_9 * t228 + s8_10 * t229
+        + s8_11 * t230 + s8_12 * t231 - t197 * t232;
+    let t234 = s1_9 * t220 + s2_9 * t221 + s3_9 * t222 + s4_9 * t223 + s5_9 * t224
+        + s6_9 * t225 + s7_9 * t226 + s8_9 * t227 + s9_9 * t228 + s9_10 * t229
+        + s9_11 * t230 + s9_12 * t231 - t198 * t232 - t204 * t233;
+    let t235 = s1_10 * t220 + s2_10 * t221 + s3_10 * t222 + s4_10 * t223 + s5_10 * t224
+        + s6_10 * t225 + s7_10 * t226 + s8_10 * t227 + s9_10 * t228 + s10_10 * t229
+        + s10_11 * t230 + s10_12 * t231 - t199 * t232 - t205 * t233 - t210 * t234;
+    let t236 = s1_11 * t220 + s2_11 * t221 + s3_11 * t222 + s4_11 * t223 + s5_11 * t224
+        + s6_11 * t225 + s7_11 * t226 + s8_11 * t227 + s9_11 * t228 + s10_11 * t229
+        + s11_11 * t230 + s11_12 * t231 - t200 * t232 - t206 * t233 - t211 * t234
+        - t215 * t235;
+    let t237 = (1.0
+        / (p.i6xx + p.m6 * (t165 + t166) - t195 * t201 * t201 - t202 * t207 * t207
+            - t208 * t212 * t212 - t213 * t216 * t216 - t217 * t219 * t219))
+        * (s1_12 * t220 + s2_12 * t221 + s3_12 * t222 + s4_12 * t223 + s5_12 * t224
+            + s6_12 * t225 + s7_12 * t226 + s8_12 * t227 + s9_12 * t228 + s10_12 * t229
+            + s11_12 * t230 + s12_12 * t231 - t201 * t232 - t207 * t233 - t212 * t234
+            - t216 * t235 - t219 * t236);
+    let t238 = t218 * t236 - t219 * t237;
+    let t239 = t214 * t235 - t215 * t238 - t216 * t237;
+    let t240 = t209 * t234 - t210 * t239 - t211 * t238 - t212 * t237;
+    let t241 = t203 * t233 - t204 * t240 - t205 * t239 - t206 * t238 - t207 * t237;
     [
         -(1.0 / p.r_weight[0])
-            * ((t211 + t213 * t231 * t231 + t219 * t232 * t232 + t224 * t234 * t234
-                + t228 * t237 * t237 + t230 * t241 * t241) * t273 + t246 * t274
-                + t247 * t275 + t248 * t276 + t249 * t277 + t250 * t278),
-        p.g * p.m2 * (-t80 - t81) + p.g * p.m3 * (t201 - t13 + t202)
-            + p.g * p.m4 * (t27 - t13 - t26 - t28 - t29 + t203 + t204)
-            + p.g * p.m5
-                * (t27 - t13 - t26 - t28 - t29 - t42 + t43 + t44 + t45 + t205 + t206)
-            + p.g * p.m6
-                * (t27 - t13 - t26 - t28 - t29 - t42 + t43 + t44 + t45 - t72 + t73 + t74
-                    + t75 + t207 + t208 + t209)
-            - (1.0 / p.r_weight[1])
-                * (t246 * t273
-                    + (t213 + t219 * t233 * t233 + t224 * t235 * t235
-                        + t228 * t238 * t238 + t230 * t242 * t242) * t274 + t251 * t275
-                    + t252 * t276 + t253 * t277 + t254 * t278),
-        p.g * p.m3 * (t201 + t202) + p.g * p.m4 * (t27 - t26 - t28 - t29 + t203 + t204)
-            + p.g * p.m5 * (t27 - t26 - t28 - t29 - t42 + t43 + t44 + t45 + t205 + t206)
-            + p.g * p.m6
-                * (t27 - t26 - t28 - t29 - t42 + t43 + t44 + t45 - t72 + t73 + t74 + t75
-                    + t207 + t208 + t209)
-            - (1.0 / p.r_weight[2])
-                * (t247 * t273 + t251 * t274
-                    + (t219 + t224 * t236 * t236 + t228 * t239 * t239
-                        + t230 * t243 * t243) * t275 + t255 * t276 + t256 * t277
-                    + t257 * t278),
-        p.g * p.m4 * (t203 + t204) + p.g * p.m5 * (t43 - t42 + t44 + t45 + t205 + t206)
-            + p.g * p.m6
-                * (t43 - t42 + t44 + t45 - t72 + t73 + t74 + t75 + t207 + t208 + t209)
-            - (1.0 / p.r_weight[3])
-                * (t248 * t273 + t252 * t274 + t255 * t275
-                    + (t224 + t228 * t240 * t240 + t230 * t244 * t244) * t276
-                    + t258 * t277 + t259 * t278),
-        p.g * p.m5 * p.c5x * t48
-            + p.g * p.m6
-                * (p.o6x * t0 * t2 * t5 * t7 + p.o6x * t0 * t3 * t4 * t7
-                    + p.o6x * t1 * t2 * t4 * t7 - p.o6x * t1 * t3 * t5 * t7 + p.c6x * t48
-                    + p.c6y
-                        * (t0 * t2 * t5 * t6 * t8 + t0 * t3 * t4 * t6 * t8
-                            + t1 * t2 * t4 * t6 * t8 - t1 * t3 * t5 * t6 * t8)
-                    + p.c6z
-                        * (t1 * t3 * t5 * t6 * t9 - t0 * t2 * t5 * t6 * t9
-                            - t0 * t3 * t4 * t6 * t9 - t1 * t2 * t4 * t6 * t9))
-            - (1.0 / p.r_weight[4])
-                * (t249 * t273 + t253 * t274 + t256 * t275 + t258 * t276
-                    + (t228 + t230 * t245 * t245) * t277 + t260 * t278),
-        p.g * p.m6 * p.c6y * t0 * t2 * t4 * t8
-            - p.g * p.m6 * p.c6y * t0 * t2 * t5 * t7 * t9
-            - p.g * p.m6 * p.c6y * t0 * t3 * t4 * t7 * t9
-            - p.g * p.m6 * p.c6y * t0 * t3 * t5 * t8
-            - p.g * p.m6 * p.c6y * t1 * t2 * t4 * t7 * t9
-            - p.g * p.m6 * p.c6y * t1 * t2 * t5 * t8
-            - p.g * p.m6 * p.c6y * t1 * t3 * t4 * t8
-            + p.g * p.m6 * p.c6y * t1 * t3 * t5 * t7 * t9
-            - p.g * p.m6 * p.c6z * t0 * t2 * t4 * t9
-            - p.g * p.m6 * p.c6z * t0 * t2 * t5 * t7 * t8
-            - p.g * p.m6 * p.c6z * t0 * t3 * t4 * t7 * t8
-            + p.g * p.m6 * p.c6z * t0 * t3 * t5 * t9
-            - p.g * p.m6 * p.c6z * t1 * t2 * t4 * t7 * t8
-            + p.g * p.m6 * p.c6z * t1 * t2 * t5 * t9
-            + p.g * p.m6 * p.c6z * t1 * t3 * t4 * t9
-            + p.g * p.m6 * p.c6z * t1 * t3 * t5 * t7 * t8
-            - (1.0 / p.r_weight[5])
-                * (t250 * t273 + t254 * t274 + t257 * t275 + t259 * t276 + t260 * t277
-                    + t230 * t278),
+            * (t196 * t232 - t197 * t241 - t198 * t240 - t199 * t239 - t200 * t238
+                - t201 * t237),
+        t0 * (t183 + t188 + p.g * (p.o3x * (-p.m3 - p.m4 - p.m5 - p.m6) - p.m2 * p.c2x))
+            + t1 * (t189 + t192 - p.g * p.m2 * p.c2z) - (1.0 / p.r_weight[1]) * t241,
+        t0 * (t183 + t188) + t1 * (t189 + t192) - (1.0 / p.r_weight[2]) * t240,
+        t0 * (t2 * (t181 + t182) + t3 * t193) + t1 * (t2 * t193 + t3 * (t190 + t191))
+            - (1.0 / p.r_weight[3]) * t239,
+        p.g
+            * (p.m6
+                * (t0 * (t2 * t5 * t180 + t3 * t4 * t180)
+                    + t1 * (t2 * t4 * t180 + t3 * t5 * (t7 * t171 + t6 * t139)))
+                + p.m5 * p.c5x * t7
+                    * (t0 * (t2 * t5 + t3 * t4) + t1 * (t2 * t4 - t3 * t5)))
+            - (1.0 / p.r_weight[4]) * t238,
+        t0 * (t2 * (p.g * p.m6 * t4 * t170 + p.g * p.m6 * t5 * t7 * t169) + t3 * t194)
+            + t1
+                * (t2 * t194
+                    + t3 * (p.g * p.m6 * t4 * t139 + p.g * p.m6 * t5 * t7 * t172))
+            - (1.0 / p.r_weight[5]) * t237,
     ]
 }
 /// Packs a symmetric matrix as its row-major upper triangle (S11, S12, …, the order of eq. 32).

@@ -138,7 +138,8 @@ enum Prec {
 
 struct Emitter<'a> {
     ctx: &'a Ctx,
-    inputs: &'a HashMap<Sym, Input>,
+    /// `None` when only counting: symbols are emitted as a placeholder.
+    inputs: Option<&'a HashMap<Sym, Input>>,
     bound: HashMap<Id, Ident>,
     ops: OpCount,
 }
@@ -182,16 +183,19 @@ impl Emitter<'_> {
                     (lit(r.to_f64()), Prec::Atom)
                 }
             }
-            Node::Sym(s) => match self.inputs.get(&s) {
-                Some(Input::Local { name, .. }) => {
-                    let n = format_ident!("{}", name);
-                    (quote!(#n), Prec::Atom)
-                }
-                Some(Input::Inline { expr, .. }) => (expr.clone(), Prec::Atom),
-                None => panic!(
-                    "internal error: symbol `{}` has no input in this function",
-                    self.ctx.symbol_name(s)
-                ),
+            Node::Sym(s) => match self.inputs.map(|m| m.get(&s)) {
+                None => (quote!(v), Prec::Atom),
+                Some(input) => match input {
+                    Some(Input::Local { name, .. }) => {
+                        let n = format_ident!("{}", name);
+                        (quote!(#n), Prec::Atom)
+                    }
+                    Some(Input::Inline { expr, .. }) => (expr.clone(), Prec::Atom),
+                    None => panic!(
+                        "internal error: symbol `{}` has no input in this function",
+                        self.ctx.symbol_name(s)
+                    ),
+                },
             },
             Node::Add(c, ts) => self.emit_sum(c, &ts),
             Node::Mul(fs) => self.emit_product(&fs),
@@ -265,7 +269,10 @@ impl Emitter<'_> {
                 }
             }
         }
-        let prec = if parts.len() == 1 {
+        // A lone positive part is a product; a lone negated one (`-a * b`)
+        // binds like a sum, so it is parenthesised as a factor or after
+        // another minus (never `--a`; this arises for a shared negation).
+        let prec = if parts.len() == 1 && !parts[0].0 {
             Prec::Prod
         } else {
             Prec::Sum
@@ -335,6 +342,73 @@ impl Emitter<'_> {
     }
 }
 
+/// The operations that emitting `roots` together (with CSE) would count,
+/// computed without emitting: every reachable node is emitted exactly once
+/// (bound by a `let` or inlined at its single use), so this is the sum of
+/// each node's own cost under the rules of the emitter (checked against the
+/// emitter in the tests). Used to choose between equivalent forms.
+pub fn op_estimate(ctx: &Ctx, roots: &[Id]) -> usize {
+    let power = |k: i32| -> usize {
+        match k.unsigned_abs() {
+            k if k > 4 => 1,
+            k => k as usize - 1,
+        }
+    };
+    // A negative constant is never bound: it costs a negation at every use.
+    let negative = |id: Id| usize::from(matches!(ctx.node(id), Node::Const(r) if r.is_negative()));
+    let mut seen = std::collections::HashSet::new();
+    let mut stack: Vec<Id> = roots.to_vec();
+    let mut ops: usize = roots.iter().map(|&r| negative(r)).sum();
+    while let Some(id) = stack.pop() {
+        if !seen.insert(id) {
+            continue;
+        }
+        ctx.for_each_child(id, |c| {
+            ops += negative(c);
+            stack.push(c);
+        });
+        ops += match ctx.node(id) {
+            Node::Sym(_) | Node::Share(_) | Node::Const(_) => 0,
+            Node::Func(..) => 1,
+            Node::Add(c, ts) => {
+                let scaled = ts.iter().filter(|(_, w)| !w.abs().is_one()).count();
+                let parts = ts.len() + usize::from(!c.is_zero());
+                // The emitter leads with a positive part when there is one.
+                let leads_negative =
+                    (c.is_zero() || c.is_negative()) && ts.iter().all(|(_, w)| w.is_negative());
+                scaled + parts - 1 + usize::from(leads_negative)
+            }
+            Node::Mul(fs) => {
+                let num = fs.iter().filter(|(_, k)| *k > 0).count();
+                let den = fs.len() - num;
+                let powers: usize = fs.iter().map(|(_, k)| power(*k)).sum();
+                powers + num.saturating_sub(1) + den.saturating_sub(1) + usize::from(den > 0)
+            }
+        };
+    }
+    ops
+}
+
+/// The exact count of [`op_estimate`]'s quantity, by running the emitter
+/// with placeholder symbols (slower; for tests).
+pub fn op_count(ctx: &Ctx, roots: &[Id]) -> usize {
+    let mut em = Emitter {
+        ctx,
+        inputs: None,
+        bound: HashMap::new(),
+        ops: OpCount::default(),
+    };
+    let placeholder = format_ident!("t");
+    for id in shared_nodes(ctx, roots) {
+        let _ = em.emit(id);
+        em.bound.insert(id, placeholder.clone());
+    }
+    for &r in roots {
+        let _ = em.emit(r);
+    }
+    em.ops.total()
+}
+
 /// The CSE decision: the non-leaf nodes reachable from `outputs` that are
 /// used more than once, in id order (children first); each becomes one `let`.
 pub fn shared_nodes(ctx: &Ctx, outputs: &[Id]) -> Vec<Id> {
@@ -372,7 +446,7 @@ pub fn emit_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> Emi
     let outputs = spec.shape.ids();
     let mut em = Emitter {
         ctx,
-        inputs,
+        inputs: Some(inputs),
         bound: HashMap::new(),
         ops: OpCount::default(),
     };

@@ -13,7 +13,12 @@ use crate::kinematics::{self, KinDef, Lower};
 use crate::parse::{ArmDef, Expr, Value};
 use crate::rational::Rational;
 use crate::rng::Rng;
-use crate::simplify::simplify;
+use crate::simplify::{cheaper_form, simplify};
+
+/// Largest expansion (in monomials per entry) that [`cheaper_form`] tries
+/// for M, C and G: enough for the Panda's M (its entries need up to ≈ 3000
+/// before they collapse), measured against the generation time.
+pub const FACTOR_BUDGET: usize = 3000;
 
 /// A diagonal or full weight matrix (Q or R), as numbers.
 #[derive(Clone, Debug, PartialEq)]
@@ -814,9 +819,16 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         return Err(errs);
     }
 
+    // M (and below C and G) in the cheapest of their written, expanded-and-
+    // factored forms (by operation count; see `simplify::cheaper_form`).
+    let flat: Vec<Id> = mass.iter().flatten().copied().collect();
+    let best = cheaper_form(&mut ctx, &flat, FACTOR_BUDGET, &p);
+    for (k, e) in best.into_iter().enumerate() {
+        mass[k / n][k % n] = e;
+    }
     let coriolis_derived = def.coriolis.is_none();
     if coriolis_derived {
-        coriolis = christoffel(&mut ctx, &mass, &q, &dq);
+        coriolis = christoffel(&mut ctx, &mass, &q, &dq, &p);
     }
     if let Some(v) = potential {
         let syms: Vec<_> = joints
@@ -833,6 +845,7 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
             *g = simplify(&mut ctx, *g, kinematics::TERM_BUDGET);
         }
     }
+    gravity = cheaper_form(&mut ctx, &gravity, FACTOR_BUDGET, &p);
     if let Some(f) = ctx.take_fault() {
         return Err(Errors::one(Error::new(def.span, f)));
     }
@@ -859,7 +872,13 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
 
 /// C from M by the Christoffel symbols of the first kind:
 /// C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ, for which Ṁ − 2C is skew.
-pub fn christoffel(ctx: &mut Ctx, mass: &[Vec<Id>], q: &[Id], dq: &[Id]) -> Vec<Vec<Id>> {
+pub fn christoffel(
+    ctx: &mut Ctx,
+    mass: &[Vec<Id>],
+    q: &[Id],
+    dq: &[Id],
+    params: &[Id],
+) -> Vec<Vec<Id>> {
     let n = q.len();
     let syms: Vec<_> = q
         .iter()
@@ -891,6 +910,11 @@ pub fn christoffel(ctx: &mut Ctx, mass: &[Vec<Id>], q: &[Id], dq: &[Id]) -> Vec<
             }
             c[k][j] = ctx.add(&terms);
         }
+    }
+    let flat: Vec<Id> = c.iter().flatten().copied().collect();
+    let best = cheaper_form(ctx, &flat, FACTOR_BUDGET, params);
+    for (k, e) in best.into_iter().enumerate() {
+        c[k / n][k % n] = e;
     }
     let _ = Span::call_site();
     c

@@ -129,14 +129,177 @@ impl Expander<'_> {
     }
 
     fn build(&mut self, p: &Poly) -> Id {
-        let mut terms = Vec::with_capacity(p.len());
-        for (m, w) in p {
-            let factors: Vec<Id> = m.iter().map(|&(b, e)| self.ctx.pow(b, e)).collect();
-            let prod = self.ctx.mul(&factors);
-            terms.push(self.ctx.scale(prod, *w));
-        }
-        self.ctx.add(&terms)
+        build_poly(self.ctx, p)
     }
+}
+
+/// Greedy multivariate Horner form of an expanded polynomial: the factor
+/// (a base with the sign of its exponent) found in the most monomials is
+/// taken out, `p = a·p₁ + p₀`, and both parts are factored again; the
+/// rational content of `p₁` is pulled in front so that `2a(x + y)` costs
+/// one multiplication by 2, not two. Ties go to the lowest node id, so the
+/// result is deterministic and equal sub-polynomials of different outputs
+/// become one node.
+fn horner(ctx: &mut Ctx, p: Poly, inner: &[Id]) -> Id {
+    if p.len() <= 1 {
+        return build_poly(ctx, &p);
+    }
+    let mut count: BTreeMap<(Id, bool), usize> = BTreeMap::new();
+    for m in p.keys() {
+        for &(b, e) in m {
+            *count.entry((b, e > 0)).or_default() += 1;
+        }
+    }
+    // Atoms outside `inner` are taken out first (among those used twice).
+    let outer = |k: &(Id, bool), c: usize| c >= 2 && !inner.contains(&k.0);
+    let any_outer = count.iter().any(|(k, &c)| outer(k, c));
+    let best = count
+        .iter()
+        .filter(|(k, &c)| !any_outer || outer(k, c))
+        .max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(a.0)))
+        .map(|(&k, &c)| (k, c));
+    let Some(((base, positive), uses)) = best else {
+        return build_poly(ctx, &p);
+    };
+    if uses < 2 {
+        return build_poly(ctx, &p);
+    }
+    let step = if positive { 1 } else { -1 };
+    let (mut with, mut without) = (Poly::new(), Poly::new());
+    for (m, w) in p {
+        match m
+            .iter()
+            .position(|&(b, e)| b == base && (e > 0) == positive)
+        {
+            Some(k) => {
+                let mut m = m;
+                m[k].1 -= step;
+                if m[k].1 == 0 {
+                    m.remove(k);
+                }
+                with.insert(m, w);
+            }
+            None => {
+                without.insert(m, w);
+            }
+        }
+    }
+    let content = content(&with);
+    if let Some(inv) = content.recip() {
+        for w in with.values_mut() {
+            *w = w.checked_mul(inv).unwrap_or(*w);
+        }
+    }
+    let factor = horner(ctx, with, inner);
+    let a = ctx.pow(base, step);
+    let prod = ctx.mul2(a, factor);
+    let prod = ctx.scale(prod, content);
+    let rest = horner(ctx, without, inner);
+    ctx.add2(prod, rest)
+}
+
+/// The positive rational whose multiples all coefficients are (gcd of the
+/// numerators over lcm of the denominators), or one if that would overflow.
+fn content(p: &Poly) -> Rational {
+    fn gcd(a: i128, b: i128) -> i128 {
+        if b == 0 {
+            a.abs()
+        } else {
+            gcd(b, a % b)
+        }
+    }
+    let (mut num, mut den) = (0i128, 1i128);
+    for w in p.values() {
+        num = gcd(num, i128::from(w.numer()));
+        let d = i128::from(w.denom());
+        den = match (den / gcd(den, d)).checked_mul(d) {
+            Some(v) if v <= i128::from(i64::MAX) => v,
+            _ => return Rational::ONE,
+        };
+    }
+    if num == 0 {
+        return Rational::ONE;
+    }
+    Rational::new(num, den).unwrap_or(Rational::ONE)
+}
+
+fn build_poly(ctx: &mut Ctx, p: &Poly) -> Id {
+    let mut terms = Vec::with_capacity(p.len());
+    for (m, w) in p {
+        let factors: Vec<Id> = m.iter().map(|&(b, e)| ctx.pow(b, e)).collect();
+        let prod = ctx.mul(&factors);
+        terms.push(ctx.scale(prod, *w));
+    }
+    ctx.add(&terms)
+}
+
+/// `e` expanded as by [`expand_trig`] and then put in greedy Horner form, or
+/// `None` when the expansion would exceed `limit` terms. Atoms in `inner`
+/// are factored out only after all others, so they end up in the innermost
+/// coefficients (parameters there become small sums such as
+/// `m₃ + m₄ + m₅`, shared by every entry that needs them).
+pub fn expand_factored(ctx: &mut Ctx, e: Id, limit: usize, inner: &[Id]) -> Option<Id> {
+    let mut ex = Expander {
+        ctx,
+        limit,
+        memo: HashMap::new(),
+        overflow: false,
+    };
+    let p = ex.poly(e)?;
+    Some(horner(ex.ctx, p, inner))
+}
+
+/// The cheapest of three forms of a set of expressions, by the operation
+/// count of emitting them together (CSE included): each entry as it is, or
+/// expanded and put in greedy Horner form ([`expand_factored`]) with no
+/// preference, or with the `params` innermost (entries whose expansion
+/// exceeds `limit` terms stay as they are). Starting from the cheapest whole
+/// set, single entries are then switched to another form where that lowers
+/// the total, so the result is never more expensive than the input.
+pub fn cheaper_form(ctx: &mut Ctx, entries: &[Id], limit: usize, params: &[Id]) -> Vec<Id> {
+    use crate::codegen::op_estimate;
+    // One expander for all entries: their expansions share sub-expansions.
+    let mut ex = Expander {
+        ctx,
+        limit,
+        memo: HashMap::new(),
+        overflow: false,
+    };
+    let polys: Vec<Option<Poly>> = entries.iter().map(|&e| ex.poly(e)).collect();
+    drop(ex.memo);
+    let mut forms = vec![entries.to_vec()];
+    for inner in [&[][..], params] {
+        let f: Vec<Id> = entries
+            .iter()
+            .zip(&polys)
+            .map(|(&e, p)| match p {
+                Some(p) => horner(ctx, p.clone(), inner),
+                None => e,
+            })
+            .collect();
+        forms.push(f);
+    }
+    let costs: Vec<usize> = forms.iter().map(|f| op_estimate(ctx, f)).collect();
+    let first = (0..forms.len())
+        .min_by_key(|&k| costs[k])
+        .expect("three forms");
+    let mut best = forms[first].clone();
+    let mut cost = costs[first];
+    for k in 0..best.len() {
+        for form in &forms {
+            if form[k] == best[k] {
+                continue;
+            }
+            let old = std::mem::replace(&mut best[k], form[k]);
+            let c = op_estimate(ctx, &best);
+            if c < cost {
+                cost = c;
+            } else {
+                best[k] = old;
+            }
+        }
+    }
+    best
 }
 
 /// `e` expanded into monomials with `cos²u → 1 − sin²u`, or `None` when the

@@ -9,6 +9,7 @@
 //! and multipliers are shared DAG nodes, so the size grows as O(n³) rather
 //! than swelling as an expanded adjugate would.
 
+use crate::codegen;
 use crate::expr::{Ctx, Id};
 use crate::model::{Model, Weight};
 
@@ -168,91 +169,242 @@ pub fn matvec(ctx: &mut Ctx, a: &[Vec<Id>], v: &[Id]) -> Vec<Id> {
     a.iter().map(|row| dot(ctx, row, v)).collect()
 }
 
-/// Inverse of a symmetric positive definite matrix by symbolic LDLᵀ
-/// (no pivoting): M = L D Lᵀ, M⁻¹ = L⁻ᵀ D⁻¹ L⁻¹, upper triangle computed and
-/// mirrored.
-pub fn spd_inverse(ctx: &mut Ctx, m: &[Vec<Id>]) -> Vec<Vec<Id>> {
-    let n = m.len();
-    let zero = ctx.int(0);
-    let one = ctx.int(1);
-    // For a dense M the factors are sharing barriers, so every pivot
-    // reciprocal, multiplier and entry of L⁻¹ and M⁻¹ is computed once (one
-    // `let`) instead of being flattened into every product that uses it.
-    // A diagonal M keeps exact cancellation (M⁻¹·M folds) and costs nothing.
-    let dense = (0..n).any(|i| (0..n).any(|j| i != j && !ctx.is_zero(m[i][j])));
-    let share = |ctx: &mut Ctx, e: Id| if dense { ctx.share(e) } else { e };
-    let mut l = vec![vec![zero; n]; n];
-    let mut d = vec![zero; n];
-    for j in 0..n {
-        let mut sub = Vec::new();
-        for k in 0..j {
-            if !ctx.is_zero(l[j][k]) {
-                let l2 = ctx.pow(l[j][k], 2);
-                sub.push(ctx.mul2(l2, d[k]));
-            }
-        }
-        let s = ctx.add(&sub);
-        let dj = ctx.sub(m[j][j], s);
-        d[j] = share(ctx, dj);
-        // One division per pivot: the multipliers use the shared reciprocal.
-        let inv_dj = ctx.pow(d[j], -1);
-        let inv_dj = share(ctx, inv_dj);
-        l[j][j] = one;
-        for i in j + 1..n {
+/// A symbolic LDLᵀ factorisation (no pivoting) of a symmetric positive
+/// definite matrix, M = L D Lᵀ with L unit lower triangular.
+///
+/// For a dense M the factors are sharing barriers, so every pivot
+/// reciprocal and multiplier is computed once (one `let`) instead of being
+/// flattened into every product that uses it: this is the unrolled numeric
+/// LDLᵀ of the generated code. A diagonal M keeps exact cancellation
+/// (M⁻¹·M folds, solves become `vᵢ/Mᵢᵢ`) and costs nothing.
+pub struct Ldlt {
+    /// L, unit lower triangular (exact zeros above the diagonal).
+    pub l: Vec<Vec<Id>>,
+    /// 1/Dᵢ.
+    pub d_inv: Vec<Id>,
+    dense: bool,
+}
+
+impl Ldlt {
+    /// Factors `m` (its lower triangle is read).
+    pub fn new(ctx: &mut Ctx, m: &[Vec<Id>]) -> Ldlt {
+        let n = m.len();
+        let zero = ctx.int(0);
+        let one = ctx.int(1);
+        let dense = (0..n).any(|i| (0..n).any(|j| i != j && !ctx.is_zero(m[i][j])));
+        let share = |ctx: &mut Ctx, e: Id| if dense { ctx.share(e) } else { e };
+        let mut l = vec![vec![zero; n]; n];
+        let mut d = vec![zero; n];
+        let mut d_inv = vec![zero; n];
+        for j in 0..n {
             let mut sub = Vec::new();
             for k in 0..j {
-                if !ctx.is_zero(l[i][k]) && !ctx.is_zero(l[j][k]) {
-                    sub.push(ctx.mul(&[l[i][k], l[j][k], d[k]]));
+                if !ctx.is_zero(l[j][k]) {
+                    let l2 = ctx.pow(l[j][k], 2);
+                    sub.push(ctx.mul2(l2, d[k]));
                 }
             }
             let s = ctx.add(&sub);
-            let num = ctx.sub(m[i][j], s);
-            l[i][j] = if ctx.is_zero(num) {
-                zero
-            } else {
-                ctx.mul2(num, inv_dj)
-            };
+            let dj = ctx.sub(m[j][j], s);
+            d[j] = share(ctx, dj);
+            // One division per pivot: the multipliers use the shared reciprocal.
+            let inv_dj = ctx.pow(d[j], -1);
+            d_inv[j] = share(ctx, inv_dj);
+            l[j][j] = one;
+            for i in j + 1..n {
+                let mut sub = Vec::new();
+                for k in 0..j {
+                    if !ctx.is_zero(l[i][k]) && !ctx.is_zero(l[j][k]) {
+                        sub.push(ctx.mul(&[l[i][k], l[j][k], d[k]]));
+                    }
+                }
+                let s = ctx.add(&sub);
+                let num = ctx.sub(m[i][j], s);
+                l[i][j] = if ctx.is_zero(num) {
+                    zero
+                } else {
+                    let v = ctx.mul2(num, d_inv[j]);
+                    share(ctx, v)
+                };
+            }
+        }
+        Ldlt { l, d_inv, dense }
+    }
+
+    fn share(&self, ctx: &mut Ctx, e: Id) -> Id {
+        if self.dense {
+            ctx.share(e)
+        } else {
+            e
         }
     }
-    // X = L⁻¹ (unit lower triangular) by forward substitution.
-    let mut x = vec![vec![zero; n]; n];
-    for i in 0..n {
-        x[i][i] = one;
-        for j in 0..i {
-            let mut terms = Vec::new();
-            for k in j..i {
-                if !ctx.is_zero(l[i][k]) && !ctx.is_zero(x[k][j]) {
-                    terms.push(ctx.mul2(l[i][k], x[k][j]));
+
+    /// M⁻¹ v by forward substitution, scaling and back substitution
+    /// (n² multiplications for a dense M, as a product with a formed M⁻¹
+    /// would cost, without forming it).
+    pub fn solve(&self, ctx: &mut Ctx, v: &[Id]) -> Vec<Id> {
+        let n = v.len();
+        // L y = v
+        let mut y: Vec<Id> = Vec::with_capacity(n);
+        for i in 0..n {
+            let mut terms = vec![v[i]];
+            for (k, &yk) in y.iter().enumerate() {
+                if !ctx.is_zero(self.l[i][k]) && !ctx.is_zero(yk) {
+                    let t = ctx.mul2(self.l[i][k], yk);
+                    terms.push(ctx.neg(t));
                 }
             }
             let s = ctx.add(&terms);
-            let v = ctx.neg(s);
-            x[i][j] = share(ctx, v);
+            y.push(self.share(ctx, s));
         }
-    }
-    let dinv: Vec<Id> = d
-        .iter()
-        .map(|&di| {
-            let v = ctx.pow(di, -1);
-            share(ctx, v)
-        })
-        .collect(); // the same nodes as the `inv_dj` above (hash-consed)
-    let mut inv = vec![vec![zero; n]; n];
-    for i in 0..n {
-        for j in i..n {
-            let mut terms = Vec::new();
-            for k in j..n {
-                if !ctx.is_zero(x[k][i]) && !ctx.is_zero(x[k][j]) {
-                    terms.push(ctx.mul(&[x[k][i], x[k][j], dinv[k]]));
+        // z = D⁻¹ y, Lᵀ x = z
+        let mut x = vec![ctx.int(0); n];
+        for i in (0..n).rev() {
+            let mut terms = vec![ctx.mul2(y[i], self.d_inv[i])];
+            for k in i + 1..n {
+                if !ctx.is_zero(self.l[k][i]) && !ctx.is_zero(x[k]) {
+                    let t = ctx.mul2(self.l[k][i], x[k]);
+                    terms.push(ctx.neg(t));
                 }
             }
-            let v = ctx.add(&terms);
-            let v = share(ctx, v);
-            inv[i][j] = v;
-            inv[j][i] = v;
+            let s = ctx.add(&terms);
+            x[i] = self.share(ctx, s);
+        }
+        x
+    }
+
+    /// M⁻¹ = L⁻ᵀ D⁻¹ L⁻¹, upper triangle computed and mirrored.
+    pub fn inverse(&self, ctx: &mut Ctx) -> Vec<Vec<Id>> {
+        let n = self.l.len();
+        let zero = ctx.int(0);
+        let one = ctx.int(1);
+        let l = &self.l;
+        // X = L⁻¹ (unit lower triangular) by forward substitution.
+        let mut x = vec![vec![zero; n]; n];
+        for i in 0..n {
+            x[i][i] = one;
+            for j in 0..i {
+                let mut terms = Vec::new();
+                for k in j..i {
+                    if !ctx.is_zero(l[i][k]) && !ctx.is_zero(x[k][j]) {
+                        terms.push(ctx.mul2(l[i][k], x[k][j]));
+                    }
+                }
+                let s = ctx.add(&terms);
+                let v = ctx.neg(s);
+                x[i][j] = self.share(ctx, v);
+            }
+        }
+        let mut inv = vec![vec![zero; n]; n];
+        for i in 0..n {
+            for j in i..n {
+                let mut terms = Vec::new();
+                for k in j..n {
+                    if !ctx.is_zero(x[k][i]) && !ctx.is_zero(x[k][j]) {
+                        terms.push(ctx.mul(&[x[k][i], x[k][j], self.d_inv[k]]));
+                    }
+                }
+                let v = ctx.add(&terms);
+                let v = self.share(ctx, v);
+                inv[i][j] = v;
+                inv[j][i] = v;
+            }
+        }
+        inv
+    }
+}
+
+/// Inverse of a symmetric positive definite matrix by symbolic LDLᵀ
+/// (see [`Ldlt`]).
+pub fn spd_inverse(ctx: &mut Ctx, m: &[Vec<Id>]) -> Vec<Vec<Id>> {
+    let f = Ldlt::new(ctx, m);
+    f.inverse(ctx)
+}
+
+/// Ṡ = −(Q − S N S + S A + Aᵀ S) with N_vv = M⁻¹R⁻¹M⁻¹ formed (its entries
+/// shared) and A's velocity block −M⁻¹C as given; packed upper triangle.
+fn riccati_through_n(
+    ctx: &mut Ctx,
+    s: &[Vec<Id>],
+    a: &[Vec<Id>],
+    m_inv: &[Vec<Id>],
+    r_inv: &[Vec<Id>],
+    q_weight: &[Vec<Id>],
+) -> Vec<Id> {
+    let ns = s.len();
+    let n = ns / 2;
+    let zero = ctx.int(0);
+    // N = B R⁻¹ Bᵀ lives in the velocity block: N_vv = M⁻¹ R⁻¹ M⁻¹ (M symmetric).
+    let w = matmul(ctx, m_inv, r_inv);
+    let mut nvv = vec![vec![zero; n]; n];
+    for i in 0..n {
+        for j in i..n {
+            let v = dot(ctx, &w[i], &m_inv[j]);
+            let v = ctx.share(v);
+            nvv[i][j] = v;
+            nvv[j][i] = v;
         }
     }
-    inv
+    // Rows of S restricted to the velocity columns, and N_vv times them.
+    let sv: Vec<Vec<Id>> = (0..ns)
+        .map(|i| (0..n).map(|k| s[i][n + k]).collect())
+        .collect();
+    let nsv: Vec<Vec<Id>> = sv.iter().map(|row| matvec(ctx, &nvv, row)).collect();
+    let sa = matmul(ctx, s, a);
+    let mut riccati = Vec::with_capacity(ns * (ns + 1) / 2);
+    for i in 0..ns {
+        for j in i..ns {
+            // F = Q − S N S + S A + Aᵀ S; Ṡ = −F (eq. 21 as printed).
+            let sns = dot(ctx, &sv[i], &nsv[j]);
+            let neg_sns = ctx.neg(sns);
+            let f = ctx.add(&[q_weight[i][j], neg_sns, sa[i][j], sa[j][i]]);
+            riccati.push(ctx.neg(f));
+        }
+    }
+    riccati
+}
+
+/// The same Ṡ through P = S_v M⁻¹ (S_v: the velocity columns of S), shared
+/// by both terms that need M⁻¹: S A has velocity columns S_q − P C and
+/// S N S = P R⁻¹ Pᵀ. Each row of P is one solve with the LDLᵀ factors, so
+/// neither M⁻¹, M⁻¹C nor N_vv is formed.
+fn riccati_through_p(
+    ctx: &mut Ctx,
+    s: &[Vec<Id>],
+    ldlt: &Ldlt,
+    coriolis: &[Vec<Id>],
+    r_inv: &[Vec<Id>],
+    q_weight: &[Vec<Id>],
+) -> Vec<Id> {
+    let ns = s.len();
+    let n = ns / 2;
+    let zero = ctx.int(0);
+    let p: Vec<Vec<Id>> = (0..ns)
+        .map(|i| {
+            let sv: Vec<Id> = (0..n).map(|k| s[i][n + k]).collect();
+            let row = ldlt.solve(ctx, &sv);
+            row.into_iter().map(|e| ctx.share(e)).collect()
+        })
+        .collect();
+    // (S A)[i][n + j] = S[i][j] − (P C)[i][j]; its position columns are zero.
+    let pc = matmul(ctx, &p, coriolis);
+    let mut sa = vec![vec![zero; ns]; ns];
+    for i in 0..ns {
+        for j in 0..n {
+            sa[i][n + j] = ctx.sub(s[i][j], pc[i][j]);
+        }
+    }
+    let pr = matmul(ctx, &p, r_inv);
+    let mut riccati = Vec::with_capacity(ns * (ns + 1) / 2);
+    for i in 0..ns {
+        for j in i..ns {
+            let sns = dot(ctx, &pr[i], &p[j]);
+            let neg_sns = ctx.neg(sns);
+            let f = ctx.add(&[q_weight[i][j], neg_sns, sa[i][j], sa[j][i]]);
+            riccati.push(ctx.neg(f));
+        }
+    }
+    riccati
 }
 
 impl System {
@@ -279,7 +431,8 @@ impl System {
         let q_weight = weight_symbols(ctx, &model.q_weight, "q_weight");
         let r_weight = weight_symbols(ctx, &model.r_weight, "r_weight");
         let mut r_inv = spd_inverse(ctx, &r_weight);
-        let m_inv = spd_inverse(ctx, &model.mass);
+        let ldlt = Ldlt::new(ctx, &model.mass);
+        let m_inv = ldlt.inverse(ctx);
         // With a dense M every entry of N_vv = M⁻¹R⁻¹M⁻¹ is a sum over k of
         // terms ·/r_k: share 1/r_k so that is one division per input, not
         // one per term (UR5: 126 divisions fewer per Riccati evaluation). A
@@ -292,7 +445,13 @@ impl System {
                 }
             }
         }
-        let minv_c = matmul(ctx, &m_inv, &model.coriolis);
+        // M⁻¹C column by column through the factors.
+        let minv_c_cols: Vec<Vec<Id>> = (0..n)
+            .map(|j| {
+                let col: Vec<Id> = (0..n).map(|k| model.coriolis[k][j]).collect();
+                ldlt.solve(ctx, &col)
+            })
+            .collect();
 
         // A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]]
         let mut a = vec![vec![zero; ns]; ns];
@@ -300,7 +459,7 @@ impl System {
         for i in 0..n {
             a[i][n + i] = one;
             for j in 0..n {
-                let v = ctx.neg(minv_c[i][j]);
+                let v = ctx.neg(minv_c_cols[j][i]);
                 a[n + i][n + j] = ctx.share(v);
                 b[n + i][j] = m_inv[i][j];
             }
@@ -315,41 +474,23 @@ impl System {
                 ctx.add(&[u[i], g, c])
             })
             .collect();
-        let ddq = matvec(ctx, &m_inv, &rhs);
+        let ddq = ldlt.solve(ctx, &rhs);
         let dynamics: Vec<Id> = model.dq.iter().copied().chain(ddq).collect();
 
-        // N = B R⁻¹ Bᵀ lives in the velocity block: N_vv = M⁻¹ R⁻¹ M⁻¹ (M symmetric).
-        let w = matmul(ctx, &m_inv, &r_inv);
-        let mut nvv = vec![vec![zero; n]; n];
-        for i in 0..n {
-            for j in i..n {
-                let v = dot(ctx, &w[i], &m_inv[j]);
-                let v = ctx.share(v);
-                nvv[i][j] = v;
-                nvv[j][i] = v;
-            }
-        }
-        // Rows of S restricted to the velocity columns, and N_vv times them.
-        let sv: Vec<Vec<Id>> = (0..ns)
-            .map(|i| (0..n).map(|k| s[i][n + k]).collect())
-            .collect();
-        let nsv: Vec<Vec<Id>> = sv.iter().map(|row| matvec(ctx, &nvv, row)).collect();
-        let sa = matmul(ctx, &s, &a);
-        let mut riccati = Vec::with_capacity(ns * (ns + 1) / 2);
-        for i in 0..ns {
-            for j in i..ns {
-                // F = Q − S N S + S A + Aᵀ S; Ṡ = −F (eq. 21 as printed).
-                let sns = dot(ctx, &sv[i], &nsv[j]);
-                let neg_sns = ctx.neg(sns);
-                let f = ctx.add(&[q_weight[i][j], neg_sns, sa[i][j], sa[j][i]]);
-                riccati.push(ctx.neg(f));
-            }
-        }
+        let riccati_by_n = riccati_through_n(ctx, &s, &a, &m_inv, &r_inv, &q_weight);
+        let riccati_by_p = riccati_through_p(ctx, &s, &ldlt, &model.coriolis, &r_inv, &q_weight);
+        let riccati = if codegen::op_estimate(ctx, &riccati_by_p)
+            < codegen::op_estimate(ctx, &riccati_by_n)
+        {
+            riccati_by_p
+        } else {
+            riccati_by_n
+        };
 
         // u = G − R⁻¹ Bᵀ S (x − x_ref) = G − R⁻¹ M⁻¹ (S (x − x_ref))_v
         let e: Vec<Id> = x.iter().zip(&x_ref).map(|(&a, &b)| ctx.sub(a, b)).collect();
         let se_v: Vec<Id> = (0..n).map(|l| dot(ctx, &s[n + l], &e)).collect();
-        let bse = matvec(ctx, &m_inv, &se_v);
+        let bse = ldlt.solve(ctx, &se_v);
         let rbse = matvec(ctx, &r_inv, &bse);
         let control: Vec<Id> = (0..n).map(|k| ctx.sub(model.gravity[k], rbse[k])).collect();
 

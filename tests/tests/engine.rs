@@ -182,6 +182,9 @@ proptest! {
         let e = build(&mut c, &t);
         let s = c.lookup_symbol(&format!("x{i}")).unwrap();
         let d = c.diff(e, s);
+        // As above: an exact constant beyond i64 is a reported fault (the
+        // tree is rejected), not a value to differentiate.
+        prop_assume!(c.fault().is_none());
         let h = 1e-6;
         let mut xp = x.clone();
         xp[i] += h;

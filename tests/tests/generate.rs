@@ -191,3 +191,35 @@ fn operation_counts_do_not_grow() {
         );
     }
 }
+
+/// The generator chooses between equivalent forms (factored or not, Ṡ
+/// through M⁻¹R⁻¹M⁻¹ or through P = S_v M⁻¹) by `op_estimate`; it must be
+/// the count the emitter reports for the same outputs, or the choices would
+/// optimise the wrong thing.
+#[test]
+fn operation_estimate_is_the_emitted_count() {
+    for file in model_files() {
+        for mut m in riccati_core::models_from_file(&model_text(&file)).unwrap() {
+            let sys = riccati_core::system::System::build(&mut m);
+            // Building again on the same arena gives the same (hash-consed) nodes.
+            let module = riccati_core::module::generate(&mut m);
+            let sets: Vec<(&str, Vec<riccati_core::expr::Id>)> = vec![
+                ("mass_matrix", m.mass.iter().flatten().copied().collect()),
+                (
+                    "coriolis_matrix",
+                    m.coriolis.iter().flatten().copied().collect(),
+                ),
+                ("gravity", m.gravity.clone()),
+                ("dynamics", sys.dynamics.clone()),
+                ("riccati_rhs", sys.riccati.clone()),
+                ("control", sys.control.clone()),
+            ];
+            for (f, ids) in sets {
+                let est = riccati_core::codegen::op_estimate(&m.ctx, &ids);
+                let count = riccati_core::codegen::op_count(&m.ctx, &ids);
+                let emitted = module.stats.iter().find(|(g, _)| g == f).unwrap().1.total();
+                assert_eq!((est, count), (emitted, emitted), "{} {f}", m.name);
+            }
+        }
+    }
+}
