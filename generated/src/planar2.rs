@@ -404,23 +404,23 @@ pub fn riccati_jacobian_x(
     let t23 = -t22 / (t8 * t8);
     let t24 = t3 * t23 - p.m2 * p.l1 * p.l2 * t4 * t9;
     let t25 = -(-t10 * t10 * t22 - 2.0 * t8 * t10 * t24) / (t11 * t11);
-    let t26 = -t24;
-    let t27 = t23 + t13 * t13 * t25 + 2.0 * t12 * t13 * t26;
-    let t28 = t13 * t25 + t12 * t26;
-    let t29 = 2.0 * t14 * t16 * t27 + 2.0 * t15 * t17 * t28;
-    let t30 = t15 * t16 * t27 + t14 * t16 * t28 + t15 * t17 * t25 + t12 * t17 * t28;
-    let t31 = 2.0 * t15 * t16 * t28 + 2.0 * t12 * t17 * t25;
-    let t32 = s23 * t29 + s24 * t30;
-    let t33 = s23 * t30 + s24 * t31;
-    let t34 = dq2 * p.m2 * p.l1 * p.l2 * t1;
-    let t35 = -t34;
-    let t36 = dq1 * p.m2 * p.l1 * p.l2 * t1;
-    let t37 = t19 * t25 + t12 * (t36 - t18 * t24 - t10 * t35);
-    let t38 = -(t18 * t23 + t9 * t35 - (t12 * t19) * t24 - t10 * t37);
+    let t26 = dq2 * p.m2 * p.l1 * p.l2 * t1;
+    let t27 = dq1 * p.m2 * p.l1 * p.l2 * t1;
+    let t28 = -t24;
+    let t29 = t23 + t13 * t13 * t25 + 2.0 * t12 * t13 * t28;
+    let t30 = t13 * t25 + t12 * t28;
+    let t31 = 2.0 * t14 * t16 * t29 + 2.0 * t15 * t17 * t30;
+    let t32 = t15 * t16 * t29 + t14 * t16 * t30 + t15 * t17 * t25 + t12 * t17 * t30;
+    let t33 = 2.0 * t15 * t16 * t30 + 2.0 * t12 * t17 * t25;
+    let t34 = s23 * t31 + s24 * t32;
+    let t35 = s23 * t32 + s24 * t33;
+    let t36 = -t26;
+    let t37 = t19 * t25 + t12 * (t27 - t18 * t24 - t10 * t36);
+    let t38 = -(t18 * t23 + t9 * t36 - (t12 * t19) * t24 - t10 * t37);
     let t39 = -t37;
-    let t40 = s34 * t30;
-    let t41 = s33 * t29 + t40;
-    let t42 = s33 * t30 + s34 * t31;
+    let t40 = s34 * t32;
+    let t41 = s33 * t31 + t40;
+    let t42 = s33 * t32 + s34 * t33;
     let t43 = t12 * t5;
     let t44 = -(-t10 * t43);
     let t45 = -t43;
@@ -429,12 +429,12 @@ pub fn riccati_jacobian_x(
     let t48 = -(t9 * t46 - t10 * t47);
     let t49 = -t47;
     let t50 = -s13 * t48 - s14 * t49;
-    let t51 = -t34 - t36;
+    let t51 = -t26 - t27;
     let t52 = t21 * t25 + t12 * (-t20 * t24 - t10 * t51);
     let t53 = -(t20 * t23 + t9 * t51 - (t12 * t21) * t24 - t10 * t52);
     let t54 = -t52;
-    let t55 = s34 * t29 + s44 * t30;
-    let t56 = t40 + s44 * t31;
+    let t55 = s34 * t31 + s44 * t32;
+    let t56 = t40 + s44 * t33;
     let t57 = -s23 * t48 - s24 * t49;
     let t58 = s33 * t48;
     let t59 = s34 * t49;
@@ -442,8 +442,8 @@ pub fn riccati_jacobian_x(
     let t61 = s44 * t49;
     let t62 = -2.0 * t60 - 2.0 * t61;
     [
-        [0.0, s13 * (s13 * t29 + s14 * t30) + s14 * (s13 * t30 + s14 * t31), 0.0, 0.0],
-        [0.0, s13 * t32 + s14 * t33, 0.0, 0.0],
+        [0.0, s13 * (s13 * t31 + s14 * t32) + s14 * (s13 * t32 + s14 * t33), 0.0, 0.0],
+        [0.0, s13 * t34 + s14 * t35, 0.0, 0.0],
         [
             0.0,
             s13 * t41 - s13 * t38 - s14 * t39 + s14 * t42,
@@ -451,7 +451,7 @@ pub fn riccati_jacobian_x(
             t50,
         ],
         [0.0, s13 * t55 - s13 * t53 - s14 * t54 + s14 * t56, t50, t50],
-        [0.0, s23 * t32 + s24 * t33, 0.0, 0.0],
+        [0.0, s23 * t34 + s24 * t35, 0.0, 0.0],
         [
             0.0,
             s23 * t41 - s23 * t38 - s24 * t39 + s24 * t42,

@@ -649,68 +649,62 @@ pub fn riccati_jacobian_s(
     let t15 = p.i2yy * t4 * t11;
     let t16 = p.a2y * p.a2z * p.i2zz * t3 * t5;
     let t17 = 0.5 * t13 + t14 + t15 + t16;
-    let t18 = dq1 * t17
+    let t18 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t8 * t8 + t9 * t9 + t10 * t10)
+        + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5;
+    let t19 = 1.0 / t18;
+    let t20 = (p.a2y * p.m2 * p.c2z * t8 + p.a2y * p.i2yy * t4 + p.a2z * p.i2zz * t5)
+        * t19;
+    let t21 = 1.0
+        / (p.a2z * p.a2z * p.i2zz + p.a2y * p.a2y * (p.i2yy + p.m2 * p.c2z * p.c2z)
+            - t18 * t20 * t20);
+    let t22 = -t20;
+    let t23 = t19 + t21 * t22 * t22;
+    let t24 = t21 * t22;
+    let t25 = 1.0 / p.r_weight[0];
+    let t26 = 1.0 / p.r_weight[1];
+    let t27 = dq2 * t17;
+    let t28 = t21 * (dq1 * (-0.5 * t13 - t14 - t15 - t16) - t20 * t27);
+    let t29 = dq1 * t17
         + dq2
             * (p.a2y * p.m2 * p.c2z * t12 + p.a2y * p.i2yy * t11
                 + p.a2y * p.a2z * p.a2z * p.i2zz * t3);
-    let t19 = -0.5 * t13 - t14 - t15 - t16;
-    let t20 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t8 * t8 + t9 * t9 + t10 * t10)
-        + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5;
-    let t21 = 1.0 / t20;
-    let t22 = (p.a2y * p.m2 * p.c2z * t8 + p.a2y * p.i2yy * t4 + p.a2z * p.i2zz * t5)
-        * t21;
-    let t23 = 1.0
-        / (p.a2z * p.a2z * p.i2zz + p.a2y * p.a2y * (p.i2yy + p.m2 * p.c2z * p.c2z)
-            - t20 * t22 * t22);
-    let t24 = t23 * (-t22);
-    let t25 = 1.0 / p.r_weight[0];
-    let t26 = 1.0 / p.r_weight[1];
-    let t27 = t23 * (s14 - s13 * t22);
-    let t28 = s13 * t21 - t22 * t27;
-    let t29 = t23 * (s24 - s23 * t22);
-    let t30 = s23 * t21 - t22 * t29;
-    let t31 = t23 * (s34 - s33 * t22);
-    let t32 = s33 * t21 - t22 * t31;
-    let t33 = t23 * (s44 - s34 * t22);
-    let t34 = s34 * t21 - t22 * t33;
-    let t35 = t21 - t22 * t24;
-    let t36 = t25 * t28 * t35;
-    let t37 = t24 * t26 * t27;
-    let t38 = -t22 * t23;
-    let t39 = t25 * t28 * t38;
-    let t40 = t23 * t26 * t27;
-    let t41 = t25 * t30 * t35;
-    let t42 = t24 * t26 * t29;
+    let t30 = t21 * (-t20 * t29);
+    let t31 = -(t19 * t27 - t20 * t28);
+    let t32 = -(t19 * t29 - t20 * t30);
+    let t33 = -t28;
+    let t34 = -t30;
+    let t35 = t23 * t23 * t25 + t24 * t24 * t26;
+    let t36 = t23 * t24 * t25 + t21 * t24 * t26;
+    let t37 = t24 * t24 * t25 + t21 * t21 * t26;
+    let t38 = s13 * t35;
+    let t39 = s14 * t36;
+    let t40 = t38 + t39;
+    let t41 = s13 * t36;
+    let t42 = s14 * t37;
     let t43 = t41 + t42;
-    let t44 = t25 * t30 * t38;
-    let t45 = t23 * t26 * t29;
+    let t44 = s23 * t35;
+    let t45 = s24 * t36;
     let t46 = t44 + t45;
-    let t47 = t36 + t37;
-    let t48 = t39 + t40;
-    let t49 = dq2 * t17 * t35;
-    let t50 = dq1 * t19 * t24;
-    let t51 = t25 * t32 * t35;
-    let t52 = t24 * t26 * t31;
-    let t53 = t49 + t50 + t51 + t52;
-    let t54 = dq2 * t17 * t38;
-    let t55 = dq1 * t19 * t23;
-    let t56 = t25 * t32 * t38;
-    let t57 = t23 * t26 * t31;
-    let t58 = t54 + t55 + t56 + t57;
-    let t59 = t18 * t35;
-    let t60 = t25 * t34 * t35;
-    let t61 = t24 * t26 * t33;
-    let t62 = t59 + t60 + t61;
-    let t63 = t18 * t38;
-    let t64 = t25 * t34 * t38;
-    let t65 = t23 * t26 * t33;
-    let t66 = t63 + t64 + t65;
+    let t47 = s23 * t36;
+    let t48 = s24 * t37;
+    let t49 = t47 + t48;
+    let t50 = s33 * t35;
+    let t51 = s34 * t36;
+    let t52 = s33 * t36;
+    let t53 = s34 * t37;
+    let t54 = s34 * t35;
+    let t55 = s44 * t36;
+    let t56 = s44 * t37;
+    let t57 = t50 - t31 + t51;
+    let t58 = t52 - t33 + t53;
+    let t59 = t54 - t32 + t55;
+    let t60 = t51 - t34 + t56;
     [
         [
             0.0,
             0.0,
-            2.0 * t36 + 2.0 * t37,
-            2.0 * t39 + 2.0 * t40,
+            2.0 * t38 + 2.0 * t39,
+            2.0 * t41 + 2.0 * t42,
             0.0,
             0.0,
             0.0,
@@ -718,23 +712,23 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
         ],
-        [0.0, 0.0, t43, t46, 0.0, t47, t48, 0.0, 0.0, 0.0],
-        [-1.0, 0.0, t53, t58, 0.0, 0.0, 0.0, t47, t48, 0.0],
-        [0.0, -1.0, t62, t66, 0.0, 0.0, 0.0, 0.0, t47, t48],
+        [0.0, 0.0, t46, t49, 0.0, t40, t43, 0.0, 0.0, 0.0],
+        [-1.0, 0.0, t57, t58, 0.0, 0.0, 0.0, t40, t43, 0.0],
+        [0.0, -1.0, t59, t60, 0.0, 0.0, 0.0, 0.0, t40, t43],
         [
             0.0,
             0.0,
             0.0,
             0.0,
             0.0,
-            2.0 * t41 + 2.0 * t42,
             2.0 * t44 + 2.0 * t45,
+            2.0 * t47 + 2.0 * t48,
             0.0,
             0.0,
             0.0,
         ],
-        [0.0, -1.0, 0.0, 0.0, 0.0, t53, t58, t43, t46, 0.0],
-        [0.0, 0.0, 0.0, 0.0, -1.0, t62, t66, 0.0, t43, t46],
+        [0.0, -1.0, 0.0, 0.0, 0.0, t57, t58, t46, t49, 0.0],
+        [0.0, 0.0, 0.0, 0.0, -1.0, t59, t60, 0.0, t46, t49],
         [
             0.0,
             0.0,
@@ -743,8 +737,8 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             0.0,
-            2.0 * t49 + 2.0 * t50 + 2.0 * t51 + 2.0 * t52,
-            2.0 * t54 + 2.0 * t55 + 2.0 * t56 + 2.0 * t57,
+            2.0 * t50 - 2.0 * t31 + 2.0 * t51,
+            2.0 * t52 - 2.0 * t33 + 2.0 * t53,
             0.0,
         ],
         [
@@ -755,8 +749,8 @@ pub fn riccati_jacobian_s(
             0.0,
             -1.0,
             0.0,
-            t62,
-            t49 + t50 + t51 + t52 + t63 + t64 + t65,
+            t59,
+            t50 - t31 - t34 + 2.0 * t51 + t56,
             t58,
         ],
         [
@@ -768,8 +762,8 @@ pub fn riccati_jacobian_s(
             0.0,
             -2.0,
             0.0,
-            2.0 * t59 + 2.0 * t60 + 2.0 * t61,
-            2.0 * t63 + 2.0 * t64 + 2.0 * t65,
+            2.0 * t54 - 2.0 * t32 + 2.0 * t55,
+            2.0 * t51 - 2.0 * t34 + 2.0 * t56,
         ],
     ]
 }

@@ -407,6 +407,15 @@ fn riccati_through_p(
     riccati
 }
 
+/// The set with the lower operation count (the first on a tie).
+fn cheaper(ctx: &Ctx, a: &[Id], b: &[Id]) -> Vec<Id> {
+    if codegen::op_estimate(ctx, a) <= codegen::op_estimate(ctx, b) {
+        a.to_vec()
+    } else {
+        b.to_vec()
+    }
+}
+
 impl System {
     /// Builds every equation of the controller in the model's arena.
     pub fn build(model: &mut Model) -> System {
@@ -479,13 +488,7 @@ impl System {
 
         let riccati_by_n = riccati_through_n(ctx, &s, &a, &m_inv, &r_inv, &q_weight);
         let riccati_by_p = riccati_through_p(ctx, &s, &ldlt, &model.coriolis, &r_inv, &q_weight);
-        let riccati = if codegen::op_estimate(ctx, &riccati_by_p)
-            < codegen::op_estimate(ctx, &riccati_by_n)
-        {
-            riccati_by_p
-        } else {
-            riccati_by_n
-        };
+        let riccati = cheaper(ctx, &riccati_by_p, &riccati_by_n);
 
         // u = G − R⁻¹ Bᵀ S (x − x_ref) = G − R⁻¹ M⁻¹ (S (x − x_ref))_v
         let e: Vec<Id> = x.iter().zip(&x_ref).map(|(&a, &b)| ctx.sub(a, b)).collect();
@@ -504,9 +507,25 @@ impl System {
             dynamics_jacobian_u,
             control_jacobian,
         ) = if model.jacobians {
+            // Either form of Ṡ differentiates to the same Jacobians; which
+            // one gives the cheaper code is measured for each, separately
+            // from the choice for Ṡ itself.
+            let mut jac = |vars: &[Id]| {
+                let by_p = jacobian(ctx, &riccati_by_p, vars);
+                let by_n = jacobian(ctx, &riccati_by_n, vars);
+                let flat = |m: &[Vec<Id>]| m.iter().flatten().copied().collect::<Vec<_>>();
+                if codegen::op_estimate(ctx, &flat(&by_p))
+                    <= codegen::op_estimate(ctx, &flat(&by_n))
+                {
+                    by_p
+                } else {
+                    by_n
+                }
+            };
+            let (jac_s, jac_x) = (jac(&s_packed), jac(&x));
             (
-                jacobian(ctx, &riccati, &s_packed),
-                jacobian(ctx, &riccati, &x),
+                jac_s,
+                jac_x,
                 jacobian(ctx, &dynamics, &x),
                 jacobian(ctx, &dynamics, &u),
                 jacobian(ctx, &control, &x),
