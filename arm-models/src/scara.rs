@@ -28,4 +28,8 @@ derive_riccati::arm! {
     },
     q_weight: [100, 100, 100, 1, 1, 1],
     r_weight: [0.01, 0.01, 0.01],
+    // Far below the default (10000), so that this small arm's ∂Ṡ/∂x (399
+    // operations) takes the split emission path and every test of the
+    // generated code exercises it.
+    split_above: 300,
 }

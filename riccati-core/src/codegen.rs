@@ -10,7 +10,7 @@
 //! floating-point operations in the emitted text (add/sub, mul, div, neg,
 //! elementary-function calls).
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::fmt;
 
 use proc_macro2::{Ident, Literal, Span, TokenStream};
@@ -140,7 +140,7 @@ struct Emitter<'a> {
     ctx: &'a Ctx,
     /// `None` when only counting: symbols are emitted as a placeholder.
     inputs: Option<&'a HashMap<Sym, Input>>,
-    bound: HashMap<Id, Ident>,
+    bound: HashMap<Id, TokenStream>,
     ops: OpCount,
 }
 
@@ -171,7 +171,7 @@ fn paren(ts: TokenStream, prec: Prec, need: Prec) -> TokenStream {
 impl Emitter<'_> {
     fn emit(&mut self, id: Id) -> (TokenStream, Prec) {
         if let Some(name) = self.bound.get(&id) {
-            return (quote!(#name), Prec::Atom);
+            return (name.clone(), Prec::Atom);
         }
         match self.ctx.node(id).clone() {
             Node::Const(r) => {
@@ -398,10 +398,9 @@ pub fn op_count(ctx: &Ctx, roots: &[Id]) -> usize {
         bound: HashMap::new(),
         ops: OpCount::default(),
     };
-    let placeholder = format_ident!("t");
     for id in shared_nodes(ctx, roots) {
         let _ = em.emit(id);
-        em.bound.insert(id, placeholder.clone());
+        em.bound.insert(id, quote!(t));
     }
     for &r in roots {
         let _ = em.emit(r);
@@ -412,9 +411,39 @@ pub fn op_count(ctx: &Ctx, roots: &[Id]) -> usize {
 /// The CSE decision: the non-leaf nodes reachable from `outputs` that are
 /// used more than once, in id order (children first); each becomes one `let`.
 pub fn shared_nodes(ctx: &Ctx, outputs: &[Id]) -> Vec<Id> {
-    let order = ctx.reachable(outputs);
-    let uses = use_counts(ctx, &order, outputs);
+    shared_nodes_until(ctx, outputs, &HashSet::new())
+}
+
+/// The nodes reachable from `roots` without descending into `stop` (whose
+/// members are included), in id order.
+fn reachable_until(ctx: &Ctx, roots: &[Id], stop: &HashSet<Id>) -> Vec<Id> {
+    let mut seen = HashSet::new();
+    let mut stack: Vec<Id> = roots.to_vec();
+    while let Some(id) = stack.pop() {
+        if seen.insert(id) && !stop.contains(&id) {
+            ctx.for_each_child(id, |c| stack.push(c));
+        }
+    }
+    let mut order: Vec<Id> = seen.into_iter().collect();
+    order.sort();
     order
+}
+
+/// [`shared_nodes`] with the nodes of `stop` already computed elsewhere:
+/// they are neither bound again nor looked into.
+fn shared_nodes_until(ctx: &Ctx, outputs: &[Id], stop: &HashSet<Id>) -> Vec<Id> {
+    let order = if stop.is_empty() {
+        ctx.reachable(outputs)
+    } else {
+        reachable_until(ctx, outputs, stop)
+    };
+    let inner: Vec<Id> = order
+        .iter()
+        .copied()
+        .filter(|id| !stop.contains(id))
+        .collect();
+    let uses = use_counts(ctx, &inner, outputs);
+    inner
         .into_iter()
         .filter(|id| {
             uses.get(id).copied().unwrap_or(0) >= 2
@@ -441,24 +470,48 @@ fn use_counts(ctx: &Ctx, order: &[Id], outputs: &[Id]) -> HashMap<Id, usize> {
     uses
 }
 
-/// Emits one unrolled function.
-pub fn emit_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> EmittedFn {
-    let outputs = spec.shape.ids();
+/// The body of one function: `let`s for its inputs and shared nodes, and
+/// the expressions of its outputs.
+struct Body {
+    lets: TokenStream,
+    outs: Vec<TokenStream>,
+    used_args: Vec<&'static str>,
+    ops: OpCount,
+}
+
+/// Emits `outputs` with the nodes of `pre` already available as the given
+/// expressions (not recomputed, not looked into).
+fn emit_body(
+    ctx: &Ctx,
+    inputs: &HashMap<Sym, Input>,
+    fname: &str,
+    outputs: &[Id],
+    pre: &HashMap<Id, TokenStream>,
+) -> Body {
+    let stop: HashSet<Id> = pre.keys().copied().collect();
     let mut em = Emitter {
         ctx,
         inputs: Some(inputs),
-        bound: HashMap::new(),
+        bound: pre.clone(),
         ops: OpCount::default(),
     };
-    let mut body = TokenStream::new();
+    let mut lets = TokenStream::new();
     // Inputs bound as locals, in symbol order.
     let mut used_args: Vec<&'static str> = Vec::new();
-    for s in ctx.free_symbols(&outputs) {
+    let reached = reachable_until(ctx, outputs, &stop);
+    let reads_pre = reached.iter().any(|id| stop.contains(id));
+    let mut syms: Vec<Sym> = reached
+        .into_iter()
+        .filter(|id| !stop.contains(id))
+        .filter_map(|id| ctx.as_sym(id))
+        .collect();
+    syms.sort();
+    for s in syms {
         let input = inputs.get(&s).unwrap_or_else(|| {
             panic!(
                 "internal error: `{}` is not an input of `{}`",
                 ctx.symbol_name(s),
-                spec.name
+                fname
             )
         });
         if !used_args.contains(&input.arg()) {
@@ -466,58 +519,219 @@ pub fn emit_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> Emi
         }
         if let Input::Local { name, init, .. } = input {
             let n = format_ident!("{}", name);
-            body.extend(quote!(let #n = #init;));
+            lets.extend(quote!(let #n = #init;));
         }
     }
-    for (temps, id) in shared_nodes(ctx, &outputs).into_iter().enumerate() {
-        {
-            let (e, _) = em.emit(id);
-            let name = format_ident!("t{}", temps);
-            body.extend(quote!(let #name = #e;));
-            em.bound.insert(id, name);
-        }
+    for (temps, id) in shared_nodes_until(ctx, outputs, &stop)
+        .into_iter()
+        .enumerate()
+    {
+        let (e, _) = em.emit(id);
+        let name = format_ident!("t{}", temps);
+        lets.extend(quote!(let #name = #e;));
+        em.bound.insert(id, quote!(#name));
     }
-    let mut out_expr = |ids: &[Id]| -> TokenStream {
-        let items: Vec<TokenStream> = ids.iter().map(|&i| em.emit(i).0).collect();
-        quote!([#(#items),*])
-    };
-    let ret_expr = match &spec.shape {
-        Shape::Vector(v) => out_expr(v),
-        Shape::Matrix(m) => {
-            let rows: Vec<TokenStream> = m.iter().map(|r| out_expr(r)).collect();
-            quote!([#(#rows),*])
-        }
-        Shape::Pair(a, b) => {
-            let ra: Vec<TokenStream> = a.iter().map(|r| out_expr(r)).collect();
-            let rb: Vec<TokenStream> = b.iter().map(|r| out_expr(r)).collect();
-            quote!(([#(#ra),*], [#(#rb),*]))
-        }
-    };
-    let args: Vec<TokenStream> = spec
-        .args
-        .iter()
+    let outs = outputs.iter().map(|&o| em.emit(o).0).collect();
+    if reads_pre {
+        used_args.push("w");
+    }
+    Body {
+        lets,
+        outs,
+        used_args,
+        ops: em.ops,
+    }
+}
+
+fn arg_list(args: &[(&'static str, TokenStream)], used: &[&'static str]) -> Vec<TokenStream> {
+    args.iter()
         .map(|(n, ty)| {
-            let name = if used_args.contains(n) {
+            let name = if used.contains(n) {
                 format_ident!("{}", n)
             } else {
                 format_ident!("_{}", n)
             };
             quote!(#name: #ty)
         })
-        .collect();
+        .collect()
+}
+
+fn add_ops(a: OpCount, b: OpCount) -> OpCount {
+    OpCount {
+        add: a.add + b.add,
+        mul: a.mul + b.mul,
+        div: a.div + b.div,
+        neg: a.neg + b.neg,
+        call: a.call + b.call,
+    }
+}
+
+/// Emits one unrolled function.
+pub fn emit_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> EmittedFn {
+    let outputs = spec.shape.ids();
+    let body = emit_body(ctx, inputs, spec.name, &outputs, &HashMap::new());
+    let mut outs = body.outs.into_iter();
+    let mut take = |k: usize| -> TokenStream {
+        let items: Vec<TokenStream> = outs.by_ref().take(k).collect();
+        quote!([#(#items),*])
+    };
+    let ret_expr = match &spec.shape {
+        Shape::Vector(v) => take(v.len()),
+        Shape::Matrix(m) => {
+            let rows: Vec<TokenStream> = m.iter().map(|r| take(r.len())).collect();
+            quote!([#(#rows),*])
+        }
+        Shape::Pair(a, b) => {
+            let ra: Vec<TokenStream> = a.iter().map(|r| take(r.len())).collect();
+            let rb: Vec<TokenStream> = b.iter().map(|r| take(r.len())).collect();
+            quote!(([#(#ra),*], [#(#rb),*]))
+        }
+    };
+    let args = arg_list(&spec.args, &body.used_args);
     let fname = Ident::new(spec.name, Span::call_site());
     let ret = spec.ret;
     let docs = spec.doc.iter().map(|d| quote!(#[doc = #d]));
+    let lets = body.lets;
     let tokens = quote! {
         #(#docs)*
         pub fn #fname(#(#args),*) -> #ret {
-            #body
+            #lets
             #ret_expr
         }
     };
     EmittedFn {
         name: spec.name.to_string(),
         tokens,
-        ops: em.ops,
+        ops: body.ops,
+    }
+}
+
+/// Emits a matrix-valued function as one helper per column plus a helper
+/// for what the columns share, behind the public function that calls them.
+///
+/// The shared helper computes the frontier of the nodes reached by two or
+/// more columns (those a column-private node or a column output uses) and
+/// returns them as an array `w`; each column helper reads them from `w`
+/// instead of recomputing them. The arithmetic is the same as the single
+/// function's up to the cross-column CSE that the split gives up (counted in
+/// the reported operations), and rustc compiles each helper as its own
+/// function — in parallel codegen units and without the superlinear cost of
+/// one huge function.
+pub fn emit_split_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> EmittedFn {
+    let Shape::Matrix(rows) = &spec.shape else {
+        return emit_fn(ctx, inputs, spec);
+    };
+    let ncols = rows.first().map_or(0, Vec::len);
+    let cols: Vec<Vec<Id>> = (0..ncols)
+        .map(|k| rows.iter().map(|r| r[k]).collect())
+        .collect();
+    let reach: Vec<Vec<Id>> = cols.iter().map(|c| ctx.reachable(c)).collect();
+    let mut count: HashMap<Id, usize> = HashMap::new();
+    for r in &reach {
+        for &id in r {
+            *count.entry(id).or_default() += 1;
+        }
+    }
+    let leaf = |id: Id| matches!(ctx.node(id), Node::Const(_) | Node::Sym(_));
+    let common = |id: Id| count.get(&id).copied().unwrap_or(0) >= 2 && !leaf(id);
+    let mut frontier: Vec<Id> = Vec::new();
+    for (r, col) in reach.iter().zip(&cols) {
+        for &id in r {
+            if !common(id) {
+                ctx.for_each_child(id, |c| {
+                    if common(c) {
+                        frontier.push(c);
+                    }
+                });
+            }
+        }
+        frontier.extend(col.iter().copied().filter(|&o| common(o)));
+    }
+    frontier.sort();
+    frontier.dedup();
+    let nw = Literal::usize_unsuffixed(frontier.len());
+    let shared_name = format_ident!("{}_shared", spec.name);
+    let shared = emit_body(ctx, inputs, spec.name, &frontier, &HashMap::new());
+    let pre: HashMap<Id, TokenStream> = frontier
+        .iter()
+        .enumerate()
+        .map(|(i, &id)| {
+            let i = Literal::usize_unsuffixed(i);
+            (id, quote!(w[#i]))
+        })
+        .collect();
+    let mut ops = shared.ops;
+    let mut items = TokenStream::new();
+    {
+        let args = arg_list(&spec.args, &shared.used_args);
+        let (lets, outs) = (shared.lets, shared.outs);
+        items.extend(quote! {
+            #[inline(never)]
+            fn #shared_name(#(#args),*) -> [f64; #nw] {
+                #lets
+                [#(#outs),*]
+            }
+        });
+    }
+    let nrows = Literal::usize_unsuffixed(rows.len());
+    let arg_names: Vec<Ident> = spec
+        .args
+        .iter()
+        .map(|(n, _)| format_ident!("{}", n))
+        .collect();
+    let mut calls = TokenStream::new();
+    let mut col_vars = Vec::new();
+    for (k, col) in cols.iter().enumerate() {
+        let b = emit_body(ctx, inputs, spec.name, col, &pre);
+        ops = add_ops(ops, b.ops);
+        let mut args = arg_list(&spec.args, &b.used_args);
+        let w_name = if b.used_args.contains(&"w") {
+            format_ident!("w")
+        } else {
+            format_ident!("_w")
+        };
+        args.push(quote!(#w_name: &[f64; #nw]));
+        let name = format_ident!("{}_col{}", spec.name, k);
+        let (lets, outs) = (b.lets, b.outs);
+        items.extend(quote! {
+            #[inline(never)]
+            fn #name(#(#args),*) -> [f64; #nrows] {
+                #lets
+                [#(#outs),*]
+            }
+        });
+        let var = format_ident!("c{}", k);
+        calls.extend(quote!(let #var = #name(#(#arg_names,)* &w);));
+        col_vars.push(var);
+    }
+    let out_rows = (0..rows.len()).map(|i| {
+        let i = Literal::usize_unsuffixed(i);
+        let entries = col_vars.iter().map(|v| quote!(#v[#i]));
+        quote!([#(#entries),*])
+    });
+    let all_used: Vec<&'static str> = spec.args.iter().map(|(n, _)| *n).collect();
+    let args = arg_list(&spec.args, &all_used);
+    let fname = Ident::new(spec.name, Span::call_site());
+    let ret = spec.ret;
+    let docs = spec.doc.iter().map(|d| quote!(#[doc = #d]));
+    let note = format!(
+        " Emitted as `{0}_shared` and one `{0}_colK` helper per column (its size is above the model's `split_above`).",
+        spec.name
+    );
+    let tokens = quote! {
+        #(#docs)*
+        #[doc = ""]
+        #[doc = #note]
+        pub fn #fname(#(#args),*) -> #ret {
+            let w = #shared_name(#(#arg_names),*);
+            #calls
+            [#(#out_rows),*]
+        }
+        #items
+    };
+    EmittedFn {
+        name: spec.name.to_string(),
+        tokens,
+        ops,
     }
 }

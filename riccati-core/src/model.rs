@@ -20,6 +20,12 @@ use crate::simplify::{cheaper_form, simplify};
 /// before they collapse), measured against the generation time.
 pub const FACTOR_BUDGET: usize = 3000;
 
+/// Default `split_above`: the size (in operations) beyond which a
+/// matrix-valued Jacobian is emitted as per-column helpers. One function of
+/// that size compiles in about a second at opt-level 3 here; the planar
+/// 7-link arm's 57k-operation `riccati_jacobian_x` took 27 s as one function.
+pub const SPLIT_ABOVE: usize = 10_000;
+
 /// A diagonal or full weight matrix (Q or R), as numbers.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Weight {
@@ -167,6 +173,9 @@ pub struct Model {
     pub source: SourceText,
     /// Whether the Jacobian functions are emitted (`jacobians:` field).
     pub jacobians: bool,
+    /// Matrix-valued Jacobians above this many operations are emitted split
+    /// by columns (`split_above:` field, default [`SPLIT_ABOVE`]).
+    pub split_above: usize,
 }
 
 impl Model {
@@ -867,6 +876,7 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         coriolis_derived,
         source,
         jacobians: def.jacobians.as_ref().is_none_or(|f| f.value),
+        split_above: def.split_above.as_ref().map_or(SPLIT_ABOVE, |f| f.value),
     })
 }
 

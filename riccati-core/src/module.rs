@@ -7,7 +7,9 @@ use std::collections::HashMap;
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote};
 
-use crate::codegen::{emit_fn, lit, signed_lit, EmittedFn, FnSpec, Input, OpCount, Shape};
+use crate::codegen::{
+    self, emit_fn, emit_split_fn, lit, signed_lit, EmittedFn, FnSpec, Input, OpCount, Shape,
+};
 use crate::expr::{Ctx, Id, Sym};
 use crate::model::{Model, Weight};
 use crate::system::{names, packed_index, System};
@@ -413,7 +415,13 @@ pub fn generate(model: &mut Model) -> Module {
         if !model.jacobians && jacobian_fns.contains(&spec.name) {
             continue;
         }
-        fns.push(emit_fn(ctx, map, spec));
+        let split = jacobian_fns.contains(&spec.name)
+            && matches!(&spec.shape, Shape::Matrix(m) if codegen::op_estimate(ctx, &m.iter().flatten().copied().collect::<Vec<_>>()) > model.split_above);
+        fns.push(if split {
+            emit_split_fn(ctx, map, spec)
+        } else {
+            emit_fn(ctx, map, spec)
+        });
     }
     let stats = fns.iter().map(|f| (f.name.clone(), f.ops)).collect();
     let fn_tokens = fns.iter().map(|f| &f.tokens);

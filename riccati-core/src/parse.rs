@@ -134,11 +134,15 @@ pub struct ArmDef {
     /// `jacobians: true | false` (default true): whether to emit the four
     /// Jacobian functions (they dominate size and compile time of large arms)
     pub jacobians: Option<Field<bool>>,
+    /// `split_above: N` (default [`crate::model::SPLIT_ABOVE`]): a
+    /// matrix-valued Jacobian function with more operations than this is
+    /// emitted as one helper per column (see `codegen::emit_split_fn`)
+    pub split_above: Option<Field<usize>>,
     /// Span of the whole block (for errors about missing fields).
     pub span: Span,
 }
 
-const FIELDS: [&str; 11] = [
+const FIELDS: [&str; 12] = [
     "name",
     "joints",
     "params",
@@ -150,6 +154,7 @@ const FIELDS: [&str; 11] = [
     "q_weight",
     "r_weight",
     "jacobians",
+    "split_above",
 ];
 
 /// Splits a token sequence at top-level commas. Each piece carries the span of
@@ -456,6 +461,38 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
     if !errs.is_empty() {
         return Err(errs);
     }
+    let split_above = match take("split_above") {
+        Some((_, key, v, vspan)) => match v.as_slice() {
+            [TokenTree::Literal(lit)] => match lit.to_string().replace('_', "").parse::<usize>() {
+                Ok(value) => Some(Field { key, value }),
+                Err(_) => {
+                    errs.push(Error::new(
+                        lit.span(),
+                        "expected a whole number of operations, e.g. `split_above: 10000`",
+                    ));
+                    None
+                }
+            },
+            [] => {
+                errs.push(Error::new(
+                    vspan,
+                    "expected a whole number after `split_above:`",
+                ));
+                None
+            }
+            [first, ..] => {
+                errs.push(Error::new(
+                    first.span(),
+                    "expected a whole number of operations, e.g. `split_above: 10000`",
+                ));
+                None
+            }
+        },
+        None => None,
+    };
+    if !errs.is_empty() {
+        return Err(errs);
+    }
     match (name, joints, q_weight, r_weight) {
         (Some(name), Some(joints), Some(q_weight), Some(r_weight)) => Ok(ArmDef {
             docs,
@@ -470,6 +507,7 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
             q_weight,
             r_weight,
             jacobians,
+            split_above,
             span: block_span,
         }),
         _ => Err(Errors::one(Error::new(
