@@ -392,20 +392,9 @@ pub fn op_estimate(ctx: &Ctx, roots: &[Id]) -> usize {
 /// The exact count of [`op_estimate`]'s quantity, by running the emitter
 /// with placeholder symbols (slower; for tests).
 pub fn op_count(ctx: &Ctx, roots: &[Id]) -> usize {
-    let mut em = Emitter {
-        ctx,
-        inputs: None,
-        bound: HashMap::new(),
-        ops: OpCount::default(),
-    };
-    for id in shared_nodes(ctx, roots) {
-        let _ = em.emit(id);
-        em.bound.insert(id, quote!(t));
-    }
-    for &r in roots {
-        let _ = em.emit(r);
-    }
-    em.ops.total()
+    emit_body(ctx, None, "op_count", roots, &HashMap::new())
+        .ops
+        .total()
 }
 
 /// The CSE decision: the non-leaf nodes reachable from `outputs` that are
@@ -480,10 +469,11 @@ struct Body {
 }
 
 /// Emits `outputs` with the nodes of `pre` already available as the given
-/// expressions (not recomputed, not looked into).
+/// expressions (not recomputed, not looked into). Without `inputs` symbols
+/// become a placeholder (for counting only).
 fn emit_body(
     ctx: &Ctx,
-    inputs: &HashMap<Sym, Input>,
+    inputs: Option<&HashMap<Sym, Input>>,
     fname: &str,
     outputs: &[Id],
     pre: &HashMap<Id, TokenStream>,
@@ -491,7 +481,7 @@ fn emit_body(
     let stop: HashSet<Id> = pre.keys().copied().collect();
     let mut em = Emitter {
         ctx,
-        inputs: Some(inputs),
+        inputs,
         bound: pre.clone(),
         ops: OpCount::default(),
     };
@@ -507,6 +497,7 @@ fn emit_body(
         .collect();
     syms.sort();
     for s in syms {
+        let Some(inputs) = inputs else { break };
         let input = inputs.get(&s).unwrap_or_else(|| {
             panic!(
                 "internal error: `{}` is not an input of `{}`",
@@ -569,7 +560,7 @@ fn add_ops(a: OpCount, b: OpCount) -> OpCount {
 /// Emits one unrolled function.
 pub fn emit_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> EmittedFn {
     let outputs = spec.shape.ids();
-    let body = emit_body(ctx, inputs, spec.name, &outputs, &HashMap::new());
+    let body = emit_body(ctx, Some(inputs), spec.name, &outputs, &HashMap::new());
     let mut outs = body.outs.into_iter();
     let mut take = |k: usize| -> TokenStream {
         let items: Vec<TokenStream> = outs.by_ref().take(k).collect();
@@ -651,7 +642,7 @@ pub fn emit_split_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) 
     frontier.dedup();
     let nw = Literal::usize_unsuffixed(frontier.len());
     let shared_name = format_ident!("{}_shared", spec.name);
-    let shared = emit_body(ctx, inputs, spec.name, &frontier, &HashMap::new());
+    let shared = emit_body(ctx, Some(inputs), spec.name, &frontier, &HashMap::new());
     let pre: HashMap<Id, TokenStream> = frontier
         .iter()
         .enumerate()
@@ -682,7 +673,7 @@ pub fn emit_split_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) 
     let mut calls = TokenStream::new();
     let mut col_vars = Vec::new();
     for (k, col) in cols.iter().enumerate() {
-        let b = emit_body(ctx, inputs, spec.name, col, &pre);
+        let b = emit_body(ctx, Some(inputs), spec.name, col, &pre);
         ops = add_ops(ops, b.ops);
         let mut args = arg_list(&spec.args, &b.used_args);
         let w_name = if b.used_args.contains(&"w") {

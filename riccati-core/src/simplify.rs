@@ -354,6 +354,55 @@ mod tests {
     }
 
     #[test]
+    fn horner_keeps_the_value_and_saves_operations() {
+        use crate::codegen::op_estimate;
+        let mut ctx = Ctx::new();
+        let v: Vec<Id> = ["a", "b", "c", "m1", "m2"]
+            .iter()
+            .map(|n| ctx.named(n))
+            .collect();
+        let (a, b, c, m1, m2) = (v[0], v[1], v[2], v[3], v[4]);
+        let sa = ctx.func(Func::Sin, a);
+        // (m1 + m2)·sin a·(b + c) + 2·m2·b·c, written out expanded
+        let terms = [
+            ctx.mul(&[m1, sa, b]),
+            ctx.mul(&[m1, sa, c]),
+            ctx.mul(&[m2, sa, b]),
+            ctx.mul(&[m2, sa, c]),
+            {
+                let t = ctx.mul(&[m2, b, c]);
+                ctx.scale(t, Rational::int(2))
+            },
+        ];
+        let e = ctx.add(&terms);
+        let params = [m1, m2];
+        for inner in [&[][..], &params[..]] {
+            let f = expand_factored(&mut ctx, e, 100, inner).unwrap();
+            assert!(op_estimate(&ctx, &[f]) < op_estimate(&ctx, &[e]));
+            let mut rng = crate::rng::Rng::new(7);
+            for _ in 0..50 {
+                let env: Vec<f64> = (0..ctx.symbol_count())
+                    .map(|_| rng.uniform(-2.0, 2.0))
+                    .collect();
+                let (x, y) = (ctx.eval(e, &env), ctx.eval(f, &env));
+                assert!(
+                    (x - y).abs() <= 1e-12 * (1.0 + x.abs()),
+                    "{} vs {}",
+                    ctx.display(e),
+                    ctx.display(f)
+                );
+            }
+        }
+        // With the parameters innermost, m1 + m2 is one shared coefficient.
+        let f = expand_factored(&mut ctx, e, 100, &params).unwrap();
+        let m12 = ctx.add2(m1, m2);
+        assert!(ctx.reachable(&[f]).contains(&m12), "{}", ctx.display(f));
+        // cheaper_form never returns a more expensive set.
+        let set = cheaper_form(&mut ctx, &[e, sa, m12], 100, &params);
+        assert!(op_estimate(&ctx, &set) <= op_estimate(&ctx, &[e, sa, m12]));
+    }
+
+    #[test]
     fn budget_is_respected() {
         let mut ctx = Ctx::new();
         let xs: Vec<Id> = (0..6).map(|i| ctx.named(&format!("x{i}"))).collect();

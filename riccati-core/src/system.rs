@@ -182,7 +182,9 @@ pub struct Ldlt {
     pub l: Vec<Vec<Id>>,
     /// 1/Dᵢ.
     pub d_inv: Vec<Id>,
-    dense: bool,
+    /// Whether M has a nonzero off the diagonal (then its factors are
+    /// sharing barriers).
+    pub dense: bool,
 }
 
 impl Ldlt {
@@ -446,8 +448,7 @@ impl System {
         // terms ·/r_k: share 1/r_k so that is one division per input, not
         // one per term (UR5: 126 divisions fewer per Riccati evaluation). A
         // diagonal M keeps the exact folding N_ii = 1/(M_ii² r_i).
-        let m_dense = (0..n).any(|i| (0..n).any(|j| i != j && !ctx.is_zero(model.mass[i][j])));
-        if m_dense {
+        if ldlt.dense {
             for row in r_inv.iter_mut() {
                 for e in row.iter_mut() {
                     *e = ctx.share(*e);
