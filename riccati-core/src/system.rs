@@ -3,11 +3,14 @@
 //! and the control law of eq. 33.
 //!
 //! Everything is built on the DAG by products that skip exact zeros, so the
-//! zero and identity blocks of A and B never produce a term. M⁻¹ comes from a
-//! symbolic LDLᵀ factorisation without pivoting (M is symmetric positive
-//! definite); for a diagonal M it folds to `1/Mᵢᵢ`, for a dense M its pivots
-//! and multipliers are shared DAG nodes, so the size grows as O(n³) rather
-//! than swelling as an expanded adjugate would.
+//! zero and identity blocks of A and B never produce a term. M is factored by
+//! a symbolic LDLᵀ without pivoting (M is symmetric positive definite; see
+//! [`Ldlt`]): for a diagonal M everything folds to `1/Mᵢᵢ`, for a dense M
+//! the pivots and multipliers are shared DAG nodes, so the size grows as
+//! O(n³) rather than swelling as an expanded adjugate would. M⁻¹ is formed
+//! only for B; elsewhere M⁻¹v is a solve with the factors. Ṡ is built in
+//! two equivalent forms and the one with fewer operations is kept
+//! (`riccati_through_n`, `riccati_through_p`); so is each Jacobian.
 
 use crate::codegen;
 use crate::expr::{Ctx, Id};
