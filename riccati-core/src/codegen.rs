@@ -70,6 +70,16 @@ impl OpCount {
     }
 }
 
+impl std::ops::AddAssign for OpCount {
+    fn add_assign(&mut self, o: OpCount) {
+        self.add += o.add;
+        self.mul += o.mul;
+        self.div += o.div;
+        self.neg += o.neg;
+        self.call += o.call;
+    }
+}
+
 impl fmt::Display for OpCount {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
@@ -96,7 +106,8 @@ pub enum Shape {
 }
 
 impl Shape {
-    fn ids(&self) -> Vec<Id> {
+    /// Every output, in emission order.
+    pub fn ids(&self) -> Vec<Id> {
         match self {
             Shape::Vector(v) => v.clone(),
             Shape::Matrix(m) => m.iter().flatten().copied().collect(),
@@ -356,17 +367,9 @@ pub fn op_estimate(ctx: &Ctx, roots: &[Id]) -> usize {
     };
     // A negative constant is never bound: it costs a negation at every use.
     let negative = |id: Id| usize::from(matches!(ctx.node(id), Node::Const(r) if r.is_negative()));
-    let mut seen = std::collections::HashSet::new();
-    let mut stack: Vec<Id> = roots.to_vec();
     let mut ops: usize = roots.iter().map(|&r| negative(r)).sum();
-    while let Some(id) = stack.pop() {
-        if !seen.insert(id) {
-            continue;
-        }
-        ctx.for_each_child(id, |c| {
-            ops += negative(c);
-            stack.push(c);
-        });
+    for id in reachable_until(ctx, roots, &HashSet::new()) {
+        ctx.for_each_child(id, |c| ops += negative(c));
         ops += match ctx.node(id) {
             Node::Sym(_) | Node::Share(_) | Node::Const(_) => 0,
             Node::Func(..) => 1,
@@ -547,16 +550,6 @@ fn arg_list(args: &[(&'static str, TokenStream)], used: &[&'static str]) -> Vec<
         .collect()
 }
 
-fn add_ops(a: OpCount, b: OpCount) -> OpCount {
-    OpCount {
-        add: a.add + b.add,
-        mul: a.mul + b.mul,
-        div: a.div + b.div,
-        neg: a.neg + b.neg,
-        call: a.call + b.call,
-    }
-}
-
 /// Emits one unrolled function.
 pub fn emit_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> EmittedFn {
     let outputs = spec.shape.ids();
@@ -674,7 +667,7 @@ pub fn emit_split_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) 
     let mut col_vars = Vec::new();
     for (k, col) in cols.iter().enumerate() {
         let b = emit_body(ctx, Some(inputs), spec.name, col, &pre);
-        ops = add_ops(ops, b.ops);
+        ops += b.ops;
         let mut args = arg_list(&spec.args, &b.used_args);
         let w_name = if b.used_args.contains(&"w") {
             format_ident!("w")

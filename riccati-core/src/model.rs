@@ -830,11 +830,7 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
 
     // M (and below C and G) in the cheapest of their written, expanded-and-
     // factored forms (by operation count; see `simplify::cheaper_form`).
-    let flat: Vec<Id> = mass.iter().flatten().copied().collect();
-    let best = cheaper_form(&mut ctx, &flat, FACTOR_BUDGET, &p);
-    for (k, e) in best.into_iter().enumerate() {
-        mass[k / n][k % n] = e;
-    }
+    cheaper_matrix(&mut ctx, &mut mass, &p);
     let coriolis_derived = def.coriolis.is_none();
     if coriolis_derived {
         coriolis = christoffel(&mut ctx, &mass, &q, &dq, &p);
@@ -880,6 +876,15 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
     })
 }
 
+/// `m` entry by entry replaced by [`cheaper_form`] of all its entries.
+fn cheaper_matrix(ctx: &mut Ctx, m: &mut [Vec<Id>], params: &[Id]) {
+    let flat: Vec<Id> = m.iter().flatten().copied().collect();
+    let mut best = cheaper_form(ctx, &flat, FACTOR_BUDGET, params).into_iter();
+    for e in m.iter_mut().flatten() {
+        *e = best.next().expect("one form per entry");
+    }
+}
+
 /// C from M by the Christoffel symbols of the first kind:
 /// C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ, for which Ṁ − 2C is skew.
 pub fn christoffel(
@@ -921,11 +926,7 @@ pub fn christoffel(
             c[k][j] = ctx.add(&terms);
         }
     }
-    let flat: Vec<Id> = c.iter().flatten().copied().collect();
-    let best = cheaper_form(ctx, &flat, FACTOR_BUDGET, params);
-    for (k, e) in best.into_iter().enumerate() {
-        c[k / n][k % n] = e;
-    }
+    cheaper_matrix(ctx, &mut c, params);
     let _ = Span::call_site();
     c
 }

@@ -416,7 +416,8 @@ pub fn generate(model: &mut Model) -> Module {
             continue;
         }
         let split = jacobian_fns.contains(&spec.name)
-            && matches!(&spec.shape, Shape::Matrix(m) if codegen::op_estimate(ctx, &m.iter().flatten().copied().collect::<Vec<_>>()) > model.split_above);
+            && matches!(spec.shape, Shape::Matrix(_))
+            && codegen::op_estimate(ctx, &spec.shape.ids()) > model.split_above;
         fns.push(if split {
             emit_split_fn(ctx, map, spec)
         } else {

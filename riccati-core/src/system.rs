@@ -172,6 +172,15 @@ pub fn matvec(ctx: &mut Ctx, a: &[Vec<Id>], v: &[Id]) -> Vec<Id> {
     a.iter().map(|row| dot(ctx, row, v)).collect()
 }
 
+/// `e` behind a sharing barrier when `dense` (see [`Ldlt`]).
+fn share_if(ctx: &mut Ctx, dense: bool, e: Id) -> Id {
+    if dense {
+        ctx.share(e)
+    } else {
+        e
+    }
+}
+
 /// A symbolic LDLᵀ factorisation (no pivoting) of a symmetric positive
 /// definite matrix, M = L D Lᵀ with L unit lower triangular.
 ///
@@ -197,7 +206,7 @@ impl Ldlt {
         let zero = ctx.int(0);
         let one = ctx.int(1);
         let dense = (0..n).any(|i| (0..n).any(|j| i != j && !ctx.is_zero(m[i][j])));
-        let share = |ctx: &mut Ctx, e: Id| if dense { ctx.share(e) } else { e };
+        let share = |ctx: &mut Ctx, e: Id| share_if(ctx, dense, e);
         let mut l = vec![vec![zero; n]; n];
         let mut d = vec![zero; n];
         let mut d_inv = vec![zero; n];
@@ -237,11 +246,7 @@ impl Ldlt {
     }
 
     fn share(&self, ctx: &mut Ctx, e: Id) -> Id {
-        if self.dense {
-            ctx.share(e)
-        } else {
-            e
-        }
+        share_if(ctx, self.dense, e)
     }
 
     /// M⁻¹ v by forward substitution, scaling and back substitution
