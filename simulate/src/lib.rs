@@ -22,6 +22,7 @@
 pub mod care;
 pub mod controllers;
 pub mod report;
+pub mod sampled;
 
 use std::cell::RefCell;
 use std::time::Instant;
@@ -427,7 +428,7 @@ pub fn simulate(
     traj
 }
 
-fn bounds(y: &[f64], ns: usize) -> Option<String> {
+pub(crate) fn bounds(y: &[f64], ns: usize) -> Option<String> {
     if let Some(i) = y.iter().position(|v| !v.is_finite()) {
         return Some(format!("state component {i} is not finite"));
     }

@@ -1,0 +1,412 @@
+//! Fixed-size dense linear algebra on row-major arrays: products, an LU
+//! solve with partial pivoting, a positive-(semi)definiteness test and the
+//! Lyapunov equation Lᵀ X + X L = −W over the packed entries of a symmetric X.
+//! Every function is total: a singular system is reported as `None`, never a
+//! panic; indices are in range by construction (const sizes).
+
+pub(crate) type Mat<const R: usize, const C: usize> = [[f64; C]; R];
+
+pub(crate) fn zeros<const R: usize, const C: usize>() -> Mat<R, C> {
+    [[0.0; C]; R]
+}
+
+pub(crate) fn identity<const K: usize>() -> Mat<K, K> {
+    let mut m = zeros::<K, K>();
+    for (i, row) in m.iter_mut().enumerate() {
+        row[i] = 1.0;
+    }
+    m
+}
+
+pub(crate) fn mul<const R: usize, const K: usize, const C: usize>(
+    a: &Mat<R, K>,
+    b: &Mat<K, C>,
+) -> Mat<R, C> {
+    let mut out = zeros::<R, C>();
+    for (o, ar) in out.iter_mut().zip(a) {
+        for (&aik, br) in ar.iter().zip(b) {
+            if aik != 0.0 {
+                for (oj, &bkj) in o.iter_mut().zip(br) {
+                    *oj += aik * bkj;
+                }
+            }
+        }
+    }
+    out
+}
+
+/// aᵀ b
+pub(crate) fn tmul<const K: usize, const R: usize, const C: usize>(
+    a: &Mat<K, R>,
+    b: &Mat<K, C>,
+) -> Mat<R, C> {
+    let mut out = zeros::<R, C>();
+    for (ar, br) in a.iter().zip(b) {
+        for (o, &aki) in out.iter_mut().zip(ar) {
+            if aki != 0.0 {
+                for (oj, &bkj) in o.iter_mut().zip(br) {
+                    *oj += aki * bkj;
+                }
+            }
+        }
+    }
+    out
+}
+
+pub(crate) fn transpose<const R: usize, const C: usize>(a: &Mat<R, C>) -> Mat<C, R> {
+    let mut out = zeros::<C, R>();
+    for (i, row) in a.iter().enumerate() {
+        for (j, &v) in row.iter().enumerate() {
+            out[j][i] = v;
+        }
+    }
+    out
+}
+
+pub(crate) fn add<const R: usize, const C: usize>(a: &Mat<R, C>, b: &Mat<R, C>) -> Mat<R, C> {
+    let mut out = *a;
+    for (o, br) in out.iter_mut().zip(b) {
+        for (x, &y) in o.iter_mut().zip(br) {
+            *x += y;
+        }
+    }
+    out
+}
+
+pub(crate) fn scale<const R: usize, const C: usize>(a: &Mat<R, C>, k: f64) -> Mat<R, C> {
+    let mut out = *a;
+    for v in out.iter_mut().flatten() {
+        *v *= k;
+    }
+    out
+}
+
+pub(crate) fn symmetrize<const K: usize>(a: &mut Mat<K, K>) {
+    for i in 0..K {
+        for j in i + 1..K {
+            let m = 0.5 * (a[i][j] + a[j][i]);
+            a[i][j] = m;
+            a[j][i] = m;
+        }
+    }
+}
+
+/// Largest absolute entry (max norm); NaN propagates as NaN.
+pub(crate) fn max_abs<const R: usize, const C: usize>(a: &Mat<R, C>) -> f64 {
+    let mut m = 0.0f64;
+    for &v in a.iter().flatten() {
+        if v.is_nan() {
+            return f64::NAN;
+        }
+        m = m.max(v.abs());
+    }
+    m
+}
+
+/// Maximum absolute column sum (the 1-norm).
+pub(crate) fn norm1<const R: usize, const C: usize>(a: &Mat<R, C>) -> f64 {
+    let mut best = 0.0f64;
+    for j in 0..C {
+        let s: f64 = a.iter().map(|r| r[j].abs()).sum();
+        best = best.max(s);
+    }
+    best
+}
+
+pub(crate) fn all_finite<const R: usize, const C: usize>(a: &Mat<R, C>) -> bool {
+    a.iter().flatten().all(|v| v.is_finite())
+}
+
+/// An LU factorization with partial pivoting, P A = L U, in place.
+pub(crate) struct Lu<const K: usize> {
+    lu: Mat<K, K>,
+    perm: [usize; K],
+}
+
+impl<const K: usize> Lu<K> {
+    /// `None` when a pivot is zero or not finite relative to the matrix scale.
+    pub(crate) fn new(mut a: Mat<K, K>) -> Option<Self> {
+        let scale = max_abs(&a);
+        if !scale.is_finite() || scale == 0.0 {
+            return None;
+        }
+        let tiny = scale * f64::EPSILON * K as f64 * 1e-3;
+        let mut perm = [0usize; K];
+        for (i, p) in perm.iter_mut().enumerate() {
+            *p = i;
+        }
+        for c in 0..K {
+            let mut piv = c;
+            let mut best = a[c][c].abs();
+            for (r, row) in a.iter().enumerate().skip(c + 1) {
+                if row[c].abs() > best {
+                    best = row[c].abs();
+                    piv = r;
+                }
+            }
+            if best.is_nan() || best <= tiny {
+                return None;
+            }
+            a.swap(c, piv);
+            perm.swap(c, piv);
+            let inv = 1.0 / a[c][c];
+            let pivot_row = a[c];
+            for row in a.iter_mut().skip(c + 1) {
+                let f = row[c] * inv;
+                row[c] = f;
+                if f != 0.0 {
+                    for (x, &y) in row.iter_mut().zip(&pivot_row).skip(c + 1) {
+                        *x -= f * y;
+                    }
+                }
+            }
+        }
+        Some(Lu { lu: a, perm })
+    }
+
+    pub(crate) fn solve_vec(&self, b: &[f64; K]) -> [f64; K] {
+        let mut y = [0.0; K];
+        for i in 0..K {
+            let mut s = b[self.perm[i]];
+            for (l, yk) in self.lu[i][..i].iter().zip(&y) {
+                s -= l * yk;
+            }
+            y[i] = s;
+        }
+        for i in (0..K).rev() {
+            let mut s = y[i];
+            for (u, yk) in self.lu[i][i + 1..].iter().zip(&y[i + 1..]) {
+                s -= u * yk;
+            }
+            y[i] = s / self.lu[i][i];
+        }
+        y
+    }
+
+    /// A⁻¹ B for a K × C right-hand side.
+    pub(crate) fn solve<const C: usize>(&self, b: &Mat<K, C>) -> Mat<K, C> {
+        let mut x = zeros::<K, C>();
+        for (i, xi) in x.iter_mut().enumerate() {
+            *xi = b[self.perm[i]];
+        }
+        for i in 0..K {
+            for k in 0..i {
+                let l = self.lu[i][k];
+                if l != 0.0 {
+                    let xk = x[k];
+                    for (a, b) in x[i].iter_mut().zip(&xk) {
+                        *a -= l * b;
+                    }
+                }
+            }
+        }
+        for i in (0..K).rev() {
+            for k in i + 1..K {
+                let u = self.lu[i][k];
+                if u != 0.0 {
+                    let xk = x[k];
+                    for (a, b) in x[i].iter_mut().zip(&xk) {
+                        *a -= u * b;
+                    }
+                }
+            }
+            let inv = 1.0 / self.lu[i][i];
+            for a in x[i].iter_mut() {
+                *a *= inv;
+            }
+        }
+        x
+    }
+}
+
+/// Whether the symmetric `a` is positive semi-definite (`strict = false`,
+/// with a tolerance relative to its scale) or positive definite
+/// (`strict = true`), by a Cholesky factorization.
+pub(crate) fn is_positive<const K: usize>(a: &Mat<K, K>, strict: bool) -> bool {
+    let scale = max_abs(a);
+    if !scale.is_finite() {
+        return false;
+    }
+    if scale == 0.0 {
+        return !strict;
+    }
+    for i in 0..K {
+        for j in 0..i {
+            if (a[i][j] - a[j][i]).abs() > 1e-12 * scale {
+                return false;
+            }
+        }
+    }
+    // Semi-definite: factor a + δI, δ a rounding-level shift.
+    let shift = if strict { 0.0 } else { 1e-10 * scale };
+    let mut l = zeros::<K, K>();
+    for j in 0..K {
+        let mut d = a[j][j] + shift;
+        for k in 0..j {
+            d -= l[j][k] * l[j][k];
+        }
+        if d.is_nan() || d <= if strict { 1e-14 * scale } else { 0.0 } {
+            return false;
+        }
+        let d = sqrt(d);
+        l[j][j] = d;
+        for i in j + 1..K {
+            let mut s = a[i][j];
+            for k in 0..j {
+                s -= l[i][k] * l[j][k];
+            }
+            l[i][j] = s / d;
+        }
+    }
+    true
+}
+
+/// √x by Newton's iteration from a power-of-two estimate (`core` has no
+/// `sqrt`); exact to rounding for positive normal x, NaN otherwise.
+pub(crate) fn sqrt(x: f64) -> f64 {
+    if x.is_nan() || x < 0.0 {
+        return f64::NAN;
+    }
+    if x == 0.0 || x.is_infinite() {
+        return x;
+    }
+    // Start at 2^(e/2), e the binary exponent: within a factor √2.
+    let bits = x.to_bits();
+    let e = ((bits >> 52) & 0x7ff) as i64 - 1023;
+    let mut y = f64::from_bits((((e / 2) + 1023) as u64) << 52);
+    if e < -1000 {
+        y = x.max(1e-300);
+    }
+    for _ in 0..60 {
+        let next = 0.5 * (y + x / y);
+        if next == y {
+            break;
+        }
+        y = next;
+    }
+    y
+}
+
+/// Position of S_ij (i ≤ j) in the row-major packed upper triangle of an
+/// n × n matrix.
+pub const fn packed_index(n: usize, i: usize, j: usize) -> usize {
+    let (i, j) = if i <= j { (i, j) } else { (j, i) };
+    i * n + j - i * (i + 1) / 2
+}
+
+/// The packed upper triangle of a symmetric matrix.
+pub(crate) fn pack<const K: usize, const P: usize>(s: &Mat<K, K>) -> [f64; P] {
+    let mut out = [0.0; P];
+    let mut k = 0;
+    for i in 0..K {
+        for j in i..K {
+            if k < P {
+                out[k] = s[i][j];
+            }
+            k += 1;
+        }
+    }
+    out
+}
+
+/// The symmetric matrix of a packed upper triangle.
+pub(crate) fn unpack<const K: usize, const P: usize>(s: &[f64; P]) -> Mat<K, K> {
+    let mut out = zeros::<K, K>();
+    let mut k = 0;
+    for i in 0..K {
+        for j in i..K {
+            if k < P {
+                out[i][j] = s[k];
+                out[j][i] = s[k];
+            }
+            k += 1;
+        }
+    }
+    out
+}
+
+/// Solves Lᵀ X + X L = −W for the symmetric X (W symmetric) as a dense
+/// linear system in the P = K(K+1)/2 packed unknowns. `None` when the
+/// operator is singular (L has eigenvalues λᵢ + λⱼ = 0).
+pub(crate) fn lyapunov<const K: usize, const P: usize>(
+    l: &Mat<K, K>,
+    w: &Mat<K, K>,
+) -> Option<Mat<K, K>> {
+    let mut sys = zeros::<P, P>();
+    let mut rhs = [0.0; P];
+    let mut row = 0;
+    for i in 0..K {
+        for j in i..K {
+            if row >= P {
+                return None;
+            }
+            for k in 0..K {
+                // (Lᵀ X)_ij = Σ_k L_ki X_kj, (X L)_ij = Σ_k X_ik L_kj
+                sys[row][packed_index(K, k, j)] += l[k][i];
+                sys[row][packed_index(K, i, k)] += l[k][j];
+            }
+            rhs[row] = -w[i][j];
+            row += 1;
+        }
+    }
+    let x = Lu::new(sys)?.solve_vec(&rhs);
+    let out = unpack::<K, P>(&x);
+    all_finite(&out).then_some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn packed_index_is_row_major_upper_triangle() {
+        let mut k = 0;
+        for i in 0..5 {
+            for j in i..5 {
+                assert_eq!(packed_index(5, i, j), k);
+                assert_eq!(packed_index(5, j, i), k);
+                k += 1;
+            }
+        }
+    }
+
+    #[test]
+    fn sqrt_matches_std() {
+        for &x in &[1e-300, 1e-20, 0.3, 1.0, 2.0, 1e5, 1.7e300] {
+            let s = sqrt(x);
+            assert!((s - x.sqrt()).abs() <= 2.0 * f64::EPSILON * x.sqrt(), "{x}");
+        }
+        assert!(sqrt(-1.0).is_nan());
+    }
+
+    #[test]
+    fn lu_solves_and_refuses_singular() {
+        let a = [[2.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 4.0]];
+        let b = [[1.0], [2.0], [3.0]];
+        let x = Lu::new(a).unwrap().solve(&b);
+        let r = mul(&a, &x);
+        for i in 0..3 {
+            assert!((r[i][0] - b[i][0]).abs() < 1e-14);
+        }
+        assert!(Lu::new([[1.0, 2.0], [2.0, 4.0]]).is_none());
+        assert!(Lu::new([[f64::NAN, 0.0], [0.0, 1.0]]).is_none());
+    }
+
+    #[test]
+    fn lyapunov_residual_vanishes() {
+        let l = [[-1.0, 2.0, 0.0], [0.0, -3.0, 1.0], [0.5, 0.0, -2.0]];
+        let w = [[2.0, 0.1, 0.0], [0.1, 1.0, 0.3], [0.0, 0.3, 4.0]];
+        let x = lyapunov::<3, 6>(&l, &w).unwrap();
+        let r = add(&add(&tmul(&l, &x), &mul(&x, &l)), &w);
+        assert!(max_abs(&r) < 1e-13, "{r:?}");
+    }
+
+    #[test]
+    fn definiteness() {
+        assert!(is_positive(&[[1.0, 0.0], [0.0, 0.0]], false));
+        assert!(!is_positive(&[[1.0, 0.0], [0.0, 0.0]], true));
+        assert!(!is_positive(&[[1.0, 2.0], [2.0, 1.0]], false));
+        assert!(!is_positive(&[[1.0, 0.5], [0.0, 1.0]], false));
+        assert!(is_positive(&[[2.0, 1.0], [1.0, 2.0]], true));
+    }
+}

@@ -1,0 +1,302 @@
+//! The Riccati solvers behind the tracker's modes, on fixed-size arrays:
+//! - [`care_bounded`]: the stabilizing solution of the continuous algebraic Riccati
+//!   equation 0 = Q − S G S + S A + Aᵀ S (G = B R⁻¹ Bᵀ) by the
+//!   structure-preserving doubling algorithm (SDA) after a Cayley transform,
+//!   which needs only K × K solves and products (no eigenvalues);
+//! - [`newton_kleinman`]: Newton's method on the same equation from a
+//!   previous solution (each step a Lyapunov equation);
+//! - [`flow_step`]: one linearly implicit Euler step of Ṡ = Q − S G S + S A + Aᵀ S;
+//! - [`zoh`] and [`dare_bounded`]: the zero-order-hold discretization of (A, B) and
+//!   the stabilizing solution of the discrete algebraic Riccati equation by SDA.
+
+use crate::linalg::{
+    add, all_finite, identity, is_positive, lyapunov, max_abs, mul, norm1, scale, symmetrize, tmul,
+    transpose, Lu, Mat,
+};
+
+/// Why a Riccati solve failed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum SolveError {
+    /// A matrix met on the way was singular (or not finite).
+    Singular,
+    /// The doubling iteration did not settle: eigenvalues on or near the
+    /// imaginary axis (unit circle) of the Hamiltonian (symplectic) pencil.
+    NoConvergence,
+    /// The solution is not positive semi-definite: not the stabilizing one.
+    NotStabilizing,
+    /// The residual of the equation stayed above tolerance.
+    Residual(f64),
+}
+
+/// Doubling iteration on (E, G, H) until H settles; returns H (= X).
+fn sda<const K: usize>(
+    mut e: Mat<K, K>,
+    mut g: Mat<K, K>,
+    mut h: Mat<K, K>,
+    max_steps: usize,
+) -> Result<Mat<K, K>, SolveError> {
+    let eye = identity::<K>();
+    for _ in 0..max_steps {
+        let w = add(&eye, &mul(&g, &h));
+        let lu = Lu::new(w).ok_or(SolveError::Singular)?;
+        let v1 = lu.solve(&e); // W⁻¹ E
+        let v2 = lu.solve(&mul(&g, &transpose(&e))); // W⁻¹ G Eᵀ
+        let h_next = add(&h, &mul(&tmul(&e, &h), &v1));
+        let g_next = add(&g, &mul(&e, &v2));
+        let e_next = mul(&e, &v1);
+        if !all_finite(&h_next) || !all_finite(&g_next) || !all_finite(&e_next) {
+            return Err(SolveError::Singular);
+        }
+        let mut diff = h_next;
+        for (d, o) in diff.iter_mut().flatten().zip(h.iter().flatten()) {
+            *d -= o;
+        }
+        let change = max_abs(&diff) / max_abs(&h_next).max(f64::MIN_POSITIVE);
+        h = h_next;
+        g = g_next;
+        e = e_next;
+        symmetrize(&mut h);
+        symmetrize(&mut g);
+        if change < 1e-14 || max_abs(&e) < 1e-17 * max_abs(&h).max(1.0) {
+            return Ok(h);
+        }
+    }
+    Err(SolveError::NoConvergence)
+}
+
+/// Relative residual ‖Q − SGS + SA + AᵀS‖ / max(‖Q‖, ‖SGS‖) (max norms).
+pub(crate) fn care_residual<const K: usize>(
+    a: &Mat<K, K>,
+    g: &Mat<K, K>,
+    q: &Mat<K, K>,
+    s: &Mat<K, K>,
+) -> f64 {
+    let sgs = mul(&mul(s, g), s);
+    let r = care_rhs(a, g, q, s);
+    max_abs(&r) / max_abs(q).max(max_abs(&sgs)).max(f64::MIN_POSITIVE)
+}
+
+/// Q − S G S + S A + Aᵀ S.
+pub(crate) fn care_rhs<const K: usize>(
+    a: &Mat<K, K>,
+    g: &Mat<K, K>,
+    q: &Mat<K, K>,
+    s: &Mat<K, K>,
+) -> Mat<K, K> {
+    let sa = mul(s, a);
+    let sgs = mul(&mul(s, g), s);
+    let mut r = *q;
+    for i in 0..K {
+        for j in 0..K {
+            r[i][j] += sa[i][j] + sa[j][i] - sgs[i][j];
+        }
+    }
+    r
+}
+
+/// The stabilizing CARE solution by SDA. γ is the Cayley shift; the
+/// convergence factor is max |(λ + γ)/(λ − γ)| over the closed-loop
+/// eigenvalues λ, so γ is taken at the scale of A, and a second shift is
+/// tried when the first meets a singular matrix.
+pub(crate) fn care_bounded<const K: usize>(
+    a: &Mat<K, K>,
+    g: &Mat<K, K>,
+    q: &Mat<K, K>,
+    max_steps: usize,
+) -> Result<Mat<K, K>, SolveError> {
+    let base = norm1(a).max(norm1(g) * norm1(q)).max(1.0);
+    let mut last = SolveError::Singular;
+    for shift in [1.0, 0.37, 2.9] {
+        let gamma = shift * crate::linalg::sqrt(base);
+        match care_with_shift(a, g, q, gamma, max_steps) {
+            Ok(s) => return Ok(s),
+            Err(SolveError::NoConvergence) => return Err(SolveError::NoConvergence),
+            Err(e) => last = e,
+        }
+    }
+    Err(last)
+}
+
+fn care_with_shift<const K: usize>(
+    a: &Mat<K, K>,
+    g: &Mat<K, K>,
+    q: &Mat<K, K>,
+    gamma: f64,
+    max_steps: usize,
+) -> Result<Mat<K, K>, SolveError> {
+    let eye = identity::<K>();
+    // Aγ = A − γI, V = Aγᵀ + Q Aγ⁻¹ G
+    let mut ag = *a;
+    for (i, row) in ag.iter_mut().enumerate() {
+        row[i] -= gamma;
+    }
+    let ag_lu = Lu::new(ag).ok_or(SolveError::Singular)?;
+    let ag_inv = ag_lu.solve(&eye);
+    let mut v = transpose(&ag);
+    let qaig = mul(&mul(q, &ag_inv), g);
+    v = add(&v, &qaig);
+    let v_lu = Lu::new(v).ok_or(SolveError::Singular)?;
+    let v_inv = v_lu.solve(&eye);
+    let two_g = 2.0 * gamma;
+    // E0 = I + 2γ(Aγ⁻¹ − Aγ⁻¹ G V⁻¹ Q Aγ⁻¹), G0 = 2γ Aγ⁻¹ G V⁻¹, H0 = 2γ V⁻¹ Q Aγ⁻¹
+    let aig = mul(&ag_inv, g);
+    let g0 = scale(&mul(&aig, &v_inv), two_g);
+    let h0 = scale(&mul(&mul(&v_inv, q), &ag_inv), two_g);
+    let inner = mul(&mul(&mul(&aig, &v_inv), q), &ag_inv);
+    let mut e0 = eye;
+    for i in 0..K {
+        for j in 0..K {
+            e0[i][j] += two_g * (ag_inv[i][j] - inner[i][j]);
+        }
+    }
+    let mut g0 = g0;
+    symmetrize(&mut g0);
+    let mut h0 = h0;
+    symmetrize(&mut h0);
+    let s = sda(e0, g0, h0, max_steps)?;
+    accept(a, g, q, s)
+}
+
+/// Checks a candidate CARE solution: finite, positive semi-definite (the
+/// stabilizing solution is the only such one) and a small residual.
+fn accept<const K: usize>(
+    a: &Mat<K, K>,
+    g: &Mat<K, K>,
+    q: &Mat<K, K>,
+    s: Mat<K, K>,
+) -> Result<Mat<K, K>, SolveError> {
+    if !all_finite(&s) {
+        return Err(SolveError::Singular);
+    }
+    if !is_positive(&s, false) {
+        return Err(SolveError::NotStabilizing);
+    }
+    let r = care_residual(a, g, q, &s);
+    if r.is_nan() || r > 1e-8 {
+        return Err(SolveError::Residual(r));
+    }
+    Ok(s)
+}
+
+/// Newton–Kleinman from `s`: Acᵀ X + X Ac = −(Q + S G S), Ac = A − G S,
+/// until the relative change is below 1e-12 (at most `steps` steps).
+pub(crate) fn newton_kleinman<const K: usize, const P: usize>(
+    a: &Mat<K, K>,
+    g: &Mat<K, K>,
+    q: &Mat<K, K>,
+    mut s: Mat<K, K>,
+    steps: usize,
+) -> Result<Mat<K, K>, SolveError> {
+    for _ in 0..steps {
+        let gs = mul(g, &s);
+        let mut ac = *a;
+        for (r, gr) in ac.iter_mut().zip(&gs) {
+            for (x, y) in r.iter_mut().zip(gr) {
+                *x -= y;
+            }
+        }
+        let w = add(q, &mul(&s, &gs));
+        let next = lyapunov::<K, P>(&ac, &w).ok_or(SolveError::Singular)?;
+        let mut diff = next;
+        for (d, o) in diff.iter_mut().flatten().zip(s.iter().flatten()) {
+            *d -= o;
+        }
+        let change = max_abs(&diff) / max_abs(&next).max(f64::MIN_POSITIVE);
+        s = next;
+        if change < 1e-12 {
+            break;
+        }
+    }
+    accept(a, g, q, s)
+}
+
+/// One linearly implicit (Rosenbrock–Euler) step of length h of
+/// Ṡ = F(S) = Q − S G S + S A + Aᵀ S: (I − h F'(S)) ΔS = h F(S), with
+/// F'(S)Δ = Δ Ac + Acᵀ Δ, Ac = A − G S, i.e. the Lyapunov equation
+/// (Ac − I/2h)ᵀ Δ + Δ (Ac − I/2h) = −F(S). `f` is F(S).
+pub(crate) fn flow_step<const K: usize, const P: usize>(
+    a: &Mat<K, K>,
+    g: &Mat<K, K>,
+    s: &Mat<K, K>,
+    f: &Mat<K, K>,
+    h: f64,
+) -> Result<Mat<K, K>, SolveError> {
+    let gs = mul(g, s);
+    let mut l = *a;
+    for (i, (r, gr)) in l.iter_mut().zip(&gs).enumerate() {
+        for (x, y) in r.iter_mut().zip(gr) {
+            *x -= y;
+        }
+        r[i] -= 0.5 / h;
+    }
+    let delta = lyapunov::<K, P>(&l, f).ok_or(SolveError::Singular)?;
+    let mut next = add(s, &delta);
+    symmetrize(&mut next);
+    if all_finite(&next) {
+        Ok(next)
+    } else {
+        Err(SolveError::Singular)
+    }
+}
+
+/// Zero-order hold over h: (e^{Ah}, ∫₀ʰ e^{As} ds), by a degree-14 Taylor
+/// polynomial on h/2^k with ‖A‖₁ h/2^k ≤ 1/2, then k doublings
+/// (E(2τ) = E(τ)², Γ(2τ) = Γ(τ) + E(τ)Γ(τ)).
+pub(crate) fn zoh<const K: usize>(a: &Mat<K, K>, h: f64) -> Option<(Mat<K, K>, Mat<K, K>)> {
+    let n = norm1(a) * h;
+    if !n.is_finite() {
+        return None;
+    }
+    let mut k = 0u32;
+    let mut tau = h;
+    let mut nt = n;
+    while nt > 0.5 {
+        nt *= 0.5;
+        tau *= 0.5;
+        k += 1;
+        if k > 1000 {
+            return None;
+        }
+    }
+    let at = scale(a, tau);
+    // E = Σ X^i / i!, Γ/τ = Σ X^i / (i+1)!, X = Aτ, i ≤ 14 (Horner)
+    let eye = identity::<K>();
+    let mut e = eye;
+    let mut gm = eye;
+    for j in (0..14).rev() {
+        e = add(&eye, &scale(&mul(&at, &e), 1.0 / (j + 1) as f64));
+        gm = add(&eye, &scale(&mul(&at, &gm), 1.0 / (j + 2) as f64));
+    }
+    let mut gamma = scale(&gm, tau);
+    for _ in 0..k {
+        gamma = add(&gamma, &mul(&e, &gamma));
+        e = mul(&e, &e);
+    }
+    (all_finite(&e) && all_finite(&gamma)).then_some((e, gamma))
+}
+
+/// The stabilizing solution of X = Adᵀ X (I + Gd X)⁻¹ Ad + Qd by SDA.
+pub(crate) fn dare_bounded<const K: usize>(
+    ad: &Mat<K, K>,
+    gd: &Mat<K, K>,
+    qd: &Mat<K, K>,
+    max_steps: usize,
+) -> Result<Mat<K, K>, SolveError> {
+    let x = sda(*ad, *gd, *qd, max_steps)?;
+    if !is_positive(&x, false) {
+        return Err(SolveError::NotStabilizing);
+    }
+    // residual of the discrete equation
+    let eye = identity::<K>();
+    let lu = Lu::new(add(&eye, &mul(gd, &x))).ok_or(SolveError::Singular)?;
+    let rhs = add(&tmul(ad, &mul(&x, &lu.solve(ad))), qd);
+    let mut diff = rhs;
+    for (d, o) in diff.iter_mut().flatten().zip(x.iter().flatten()) {
+        *d -= o;
+    }
+    let r = max_abs(&diff) / max_abs(&x).max(f64::MIN_POSITIVE);
+    if r.is_nan() || r > 1e-8 {
+        return Err(SolveError::Residual(r));
+    }
+    Ok(x)
+}
