@@ -300,3 +300,102 @@ pub(crate) fn dare_bounded<const K: usize>(
     }
     Ok(x)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close<const R: usize, const C: usize>(a: &Mat<R, C>, b: &Mat<R, C>, tol: f64) -> bool {
+        let mut d = 0.0f64;
+        for (x, y) in a.iter().flatten().zip(b.iter().flatten()) {
+            d = d.max((x - y).abs());
+        }
+        d <= tol * max_abs(b).max(1.0)
+    }
+
+    #[test]
+    fn zoh_of_a_double_integrator_is_exact() {
+        // e^{Ah} = [[1, h], [0, 1]], ∫ e^{As} ds = [[h, h²/2], [0, h]]
+        let a = [[0.0, 1.0], [0.0, 0.0]];
+        for h in [1e-3, 0.1, 3.0] {
+            let (e, g) = zoh(&a, h).unwrap();
+            assert!(close(&e, &[[1.0, h], [0.0, 1.0]], 1e-15));
+            assert!(close(&g, &[[h, h * h / 2.0], [0.0, h]], 1e-15));
+        }
+    }
+
+    #[test]
+    fn zoh_of_a_diagonal_matrix_is_the_exponential() {
+        let a = [[-3.0, 0.0], [0.0, 40.0]];
+        let h = 0.1;
+        let (e, g) = zoh(&a, h).unwrap();
+        let want_e = [[(-0.3f64).exp(), 0.0], [0.0, 4.0f64.exp()]];
+        let want_g = [
+            [(1.0 - (-0.3f64).exp()) / 3.0, 0.0],
+            [0.0, (4.0f64.exp() - 1.0) / 40.0],
+        ];
+        assert!(close(&e, &want_e, 1e-13), "{e:?}");
+        assert!(close(&g, &want_g, 1e-13), "{g:?}");
+    }
+
+    #[test]
+    fn scalar_care_and_dare_match_their_closed_forms() {
+        // CARE: q − g s² + 2 a s = 0 → s = (a + √(a² + g q)) / g
+        let (a, g, q) = (0.7, 2.0, 3.0);
+        let s = care_bounded(&[[a]], &[[g]], &[[q]], 64).unwrap();
+        let want = (a + (a * a + g * q).sqrt()) / g;
+        assert!(
+            (s[0][0] - want).abs() < 1e-13 * want,
+            "{} vs {want}",
+            s[0][0]
+        );
+        // DARE: x = a² x / (1 + g x) + q → g x² + (1 − a² − g q) x − q = 0
+        let (ad, gd, qd) = (1.3, 0.5, 2.0);
+        let x = dare_bounded(&[[ad]], &[[gd]], &[[qd]], 64).unwrap();
+        let bq = 1.0 - ad * ad - gd * qd;
+        let want = (-bq + (bq * bq + 4.0 * gd * qd).sqrt()) / (2.0 * gd);
+        assert!(
+            (x[0][0] - want).abs() < 1e-13 * want,
+            "{} vs {want}",
+            x[0][0]
+        );
+    }
+
+    #[test]
+    fn flow_steps_and_newton_converge_to_the_care_solution() {
+        let a = [[0.0, 1.0], [2.0, -0.5]];
+        let g = [[0.0, 0.0], [0.0, 4.0]];
+        let q = [[10.0, 0.0], [0.0, 1.0]];
+        let s = care_bounded(&a, &g, &q, 64).unwrap();
+        assert!(care_residual(&a, &g, &q, &s) < 1e-13);
+        // from a perturbed (still stabilizing) start
+        let start = add(&s, &[[0.5, 0.1], [0.1, 0.2]]);
+        let nk = newton_kleinman::<2, 3>(&a, &g, &q, start, 20).unwrap();
+        assert!(close(&nk, &s, 1e-12));
+        let mut f = start;
+        for _ in 0..400 {
+            let rhs = care_rhs(&a, &g, &q, &f);
+            f = flow_step::<2, 3>(&a, &g, &f, &rhs, 0.05).unwrap();
+        }
+        assert!(close(&f, &s, 1e-10), "{f:?} vs {s:?}");
+    }
+
+    #[test]
+    fn unstabilizable_pairs_fail() {
+        // an unstable mode (a = 1) with no input and a weight on it
+        let r = care_bounded(
+            &[[1.0, 0.0], [0.0, -1.0]],
+            &[[0.0, 0.0], [0.0, 1.0]],
+            &identity::<2>(),
+            64,
+        );
+        assert!(r.is_err(), "{r:?}");
+        let r = dare_bounded(
+            &[[2.0, 0.0], [0.0, 0.5]],
+            &[[0.0, 0.0], [0.0, 1.0]],
+            &identity::<2>(),
+            64,
+        );
+        assert!(r.is_err(), "{r:?}");
+    }
+}

@@ -112,13 +112,10 @@ pub enum TrackerError {
     /// is not stabilizable (or (A, Q) not detectable), or a matrix met in
     /// the solve is singular.
     NotStabilizable,
-    /// The Riccati solve did not converge within the iteration bounds of
-    /// [`Options`]; `residual` is the relative residual reached (NaN when
-    /// none was).
-    NoConvergence {
-        /// relative residual
-        residual: f64,
-    },
+    /// The Riccati solve did not settle within the iteration bounds of
+    /// [`Options`] (or, with generous bounds, eigenvalues of the closed
+    /// loop lie on or extremely near the stability boundary).
+    NoConvergence,
     /// The computed torque is not finite.
     NonFiniteTorque,
 }
@@ -139,9 +136,9 @@ impl fmt::Display for TrackerError {
                 f,
                 "no stabilizing Riccati solution: (A(x), B(x)) is not stabilizable or (A, Q) not detectable here"
             ),
-            TrackerError::NoConvergence { residual } => write!(
+            TrackerError::NoConvergence => write!(
                 f,
-                "the Riccati solve did not converge within the iteration bounds (relative residual {residual:e})"
+                "the Riccati solve did not settle within the iteration bounds (Options::max_doublings)"
             ),
             TrackerError::NonFiniteTorque => write!(f, "the computed torque is not finite"),
         }
@@ -151,9 +148,14 @@ impl fmt::Display for TrackerError {
 impl From<SolveError> for TrackerError {
     fn from(e: SolveError) -> Self {
         match e {
-            SolveError::Singular | SolveError::NotStabilizing => TrackerError::NotStabilizable,
-            SolveError::NoConvergence => TrackerError::NoConvergence { residual: f64::NAN },
-            SolveError::Residual(residual) => TrackerError::NoConvergence { residual },
+            // An iteration that settled on a matrix that does not solve the
+            // equation, or is not positive semi-definite, met a pencil whose
+            // stable subspace is not the graph of a matrix: no stabilizing
+            // solution exists.
+            SolveError::Singular | SolveError::NotStabilizing | SolveError::Residual(_) => {
+                TrackerError::NotStabilizable
+            }
+            SolveError::NoConvergence => TrackerError::NoConvergence,
         }
     }
 }

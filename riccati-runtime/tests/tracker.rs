@@ -1,0 +1,429 @@
+//! The tracker's public behaviour: its initial S against SciPy's CARE
+//! solutions (committed in simulate/tests/data by tests/scipy/care_reference.py),
+//! and every `TrackerError` path with the tracker left unchanged.
+
+use generated::cylindrical;
+use riccati_runtime::{Arm, Mode, Options, Reference, Tracker, TrackerError};
+
+riccati_runtime::arm!(Cylindrical = generated::cylindrical);
+
+/// An "arm" given by constant matrices A, B, Q, R, for solver tests
+/// (M = I, C = 0, G = 0; riccati_rhs and control written densely here).
+#[derive(Clone, Copy, Debug, Default)]
+struct Matrices;
+
+#[derive(Clone, Copy, Debug)]
+struct MatParams {
+    a: [[f64; 4]; 4],
+    b: [[f64; 2]; 4],
+    q: [[f64; 4]; 4],
+    r: [[f64; 2]; 2],
+}
+
+fn unpack4(s: &[f64; 10]) -> [[f64; 4]; 4] {
+    let mut m = [[0.0; 4]; 4];
+    let mut k = 0;
+    for i in 0..4 {
+        for j in i..4 {
+            m[i][j] = s[k];
+            m[j][i] = s[k];
+            k += 1;
+        }
+    }
+    m
+}
+
+fn r_inv(r: &[[f64; 2]; 2]) -> [[f64; 2]; 2] {
+    let d = r[0][0] * r[1][1] - r[0][1] * r[1][0];
+    [[r[1][1] / d, -r[0][1] / d], [-r[1][0] / d, r[0][0] / d]]
+}
+
+impl Arm<2, 4, 10> for Matrices {
+    type Params = MatParams;
+    const NAME: &'static str = "matrices";
+    fn mass_matrix(_: &MatParams, _: &[f64; 2]) -> [[f64; 2]; 2] {
+        [[1.0, 0.0], [0.0, 1.0]]
+    }
+    fn coriolis_matrix(_: &MatParams, _: &[f64; 2], _: &[f64; 2]) -> [[f64; 2]; 2] {
+        [[0.0; 2]; 2]
+    }
+    fn gravity(_: &MatParams, _: &[f64; 2]) -> [f64; 2] {
+        [0.0; 2]
+    }
+    fn state_matrices(p: &MatParams, _: &[f64; 4]) -> ([[f64; 4]; 4], [[f64; 2]; 4]) {
+        (p.a, p.b)
+    }
+    fn riccati_rhs(p: &MatParams, _: &[f64; 4], s: &[f64; 10]) -> [f64; 10] {
+        let s = unpack4(s);
+        let ri = r_inv(&p.r);
+        let mut out = [0.0; 10];
+        let mut k = 0;
+        for i in 0..4 {
+            for j in i..4 {
+                let mut v = p.q[i][j];
+                for l in 0..4 {
+                    v += s[i][l] * p.a[l][j] + p.a[l][i] * s[l][j];
+                    for m in 0..4 {
+                        let g: f64 = (0..2)
+                            .flat_map(|a| (0..2).map(move |b| (a, b)))
+                            .map(|(a, b)| p.b[l][a] * ri[a][b] * p.b[m][b])
+                            .sum();
+                        v -= s[i][l] * g * s[m][j];
+                    }
+                }
+                out[k] = -v;
+                k += 1;
+            }
+        }
+        out
+    }
+    fn control(p: &MatParams, x: &[f64; 4], x_ref: &[f64; 4], s: &[f64; 10]) -> [f64; 2] {
+        let s = unpack4(s);
+        let ri = r_inv(&p.r);
+        let mut u = [0.0; 2];
+        for i in 0..2 {
+            for a in 0..2 {
+                for l in 0..4 {
+                    for j in 0..4 {
+                        u[i] -= ri[i][a] * p.b[l][a] * s[l][j] * (x[j] - x_ref[j]);
+                    }
+                }
+            }
+        }
+        u
+    }
+    fn weights(p: &MatParams) -> ([[f64; 4]; 4], [[f64; 2]; 2]) {
+        (p.q, p.r)
+    }
+}
+
+fn rows<const R: usize, const C: usize>(v: &serde_json::Value) -> [[f64; C]; R] {
+    let mut m = [[0.0; C]; R];
+    for (i, r) in v.as_array().unwrap().iter().enumerate() {
+        for (j, x) in r.as_array().unwrap().iter().enumerate() {
+            m[i][j] = x.as_f64().unwrap();
+        }
+    }
+    m
+}
+
+fn rel_diff<const K: usize>(a: &[[f64; K]; K], b: &[[f64; K]; K]) -> f64 {
+    let (mut d, mut n) = (0.0f64, 0.0f64);
+    for i in 0..K {
+        for j in 0..K {
+            d += (a[i][j] - b[i][j]).powi(2);
+            n += b[i][j].powi(2);
+        }
+    }
+    (d / n).sqrt()
+}
+
+#[test]
+fn initial_s_matches_scipy() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../simulate/tests/data/care_reference.json"
+    ))
+    .unwrap();
+    let data: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let mut checked = 0;
+    for c in data["cases"].as_array().unwrap() {
+        let name = c["name"].as_str().unwrap();
+        let (na, nb) = (
+            c["A"].as_array().unwrap().len(),
+            c["B"][0].as_array().unwrap().len(),
+        );
+        if (na, nb) == (4, 2) {
+            let p = MatParams {
+                a: rows(&c["A"]),
+                b: rows(&c["B"]),
+                q: rows(&c["Q"]),
+                r: rows(&c["R"]),
+            };
+            let t = Tracker::new(Matrices, p, &[0.0; 4], Options::default()).unwrap();
+            let rel = rel_diff(&t.riccati_matrix(), &rows::<4, 4>(&c["S"]));
+            assert!(rel < 1e-9, "{name}: {rel:e}");
+            checked += 1;
+        } else if name.starts_with("cylindrical") {
+            // the case holds A(x), B(x) of the generated module at some x with the default weights;
+            // find x by matching A, B at x0 and two other states used by the generator script
+            let a: [[f64; 6]; 6] = rows(&c["A"]);
+            let b: [[f64; 3]; 6] = rows(&c["B"]);
+            let p = cylindrical::Params::default();
+            let candidates = [
+                [0.5, 2.25, 0.75, 0.0, 0.0, 0.0],
+                [0.3, 1.5, 1.2, 1.0, -0.5, 0.8],
+                [0.1, 1.0, 2.0, 5.0, 3.0, -4.0],
+            ];
+            let Some(x) = candidates.iter().find(|x| {
+                let (ax, bx) = cylindrical::state_matrices(&p, x);
+                rel_diff(&ax, &a) < 1e-12
+                    && bx
+                        .iter()
+                        .flatten()
+                        .zip(b.iter().flatten())
+                        .all(|(u, v)| (u - v).abs() < 1e-12)
+            }) else {
+                continue;
+            };
+            let t = Tracker::new(Cylindrical, p, x, Options::default()).unwrap();
+            let rel = rel_diff(&t.riccati_matrix(), &rows::<6, 6>(&c["S"]));
+            assert!(rel < 1e-9, "{name}: {rel:e}");
+            checked += 1;
+        }
+    }
+    assert!(checked >= 3, "only {checked} SciPy cases matched");
+}
+
+fn reference(t: f64) -> Reference<3, 6> {
+    let (s, c) = (t.sin(), t.cos());
+    Reference {
+        x: [s, 1.0 + c, 1.0 + s, c, -s, c],
+        qdd: [-s, -c, -s],
+    }
+}
+
+const X0: [f64; 6] = [0.5, 2.25, 0.75, 0.0, 0.0, 0.0];
+
+fn tracker(mode: Mode) -> Tracker<Cylindrical, 3, 6, 21> {
+    Tracker::new(
+        Cylindrical,
+        cylindrical::Params::default(),
+        &X0,
+        Options {
+            mode,
+            ..Options::default()
+        },
+    )
+    .unwrap()
+}
+
+#[test]
+fn bad_step_inputs_are_refused_and_change_nothing() {
+    for mode in [Mode::Flow, Mode::Sdre, Mode::Discrete] {
+        let mut t = tracker(mode);
+        t.step(&X0, &reference(0.0), 1e-3).unwrap();
+        let before = (t.riccati_packed(), t.ticks());
+        for dt in [0.0, -1e-3, f64::NAN, f64::INFINITY] {
+            assert!(matches!(
+                t.step(&X0, &reference(0.0), dt),
+                Err(TrackerError::BadTimeStep(_))
+            ));
+        }
+        let mut x = X0;
+        x[4] = f64::NAN;
+        assert_eq!(
+            t.step(&x, &reference(0.0), 1e-3),
+            Err(TrackerError::NonFiniteState { index: 4 })
+        );
+        let mut r = reference(0.0);
+        r.qdd[1] = f64::INFINITY;
+        assert_eq!(
+            t.step(&X0, &r, 1e-3),
+            Err(TrackerError::NonFiniteReference { index: 7 })
+        );
+        let mut r = reference(0.0);
+        r.x[0] = f64::NAN;
+        assert_eq!(
+            t.step(&X0, &r, 1e-3),
+            Err(TrackerError::NonFiniteReference { index: 0 })
+        );
+        // a state where the model is not finite: q3 = 0 is fine, a huge velocity overflows
+        let mut x = X0;
+        x[3] = 1e300;
+        x[5] = 1e300;
+        let e = t.step(&x, &reference(0.0), 1e-3).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                TrackerError::NonFiniteModel
+                    | TrackerError::NonFiniteTorque
+                    | TrackerError::NotStabilizable
+            ),
+            "{e:?}"
+        );
+        assert_eq!(
+            (t.riccati_packed(), t.ticks()),
+            before,
+            "{mode:?}: state changed on error"
+        );
+        assert!(!e.to_string().is_empty());
+    }
+}
+
+#[test]
+fn bad_construction_is_refused() {
+    let p = cylindrical::Params::default();
+    let mut q = p;
+    q.q_weight[2] = -1.0;
+    assert_eq!(
+        Tracker::new(Cylindrical, q, &X0, Options::default()).unwrap_err(),
+        TrackerError::BadWeight("Q")
+    );
+    let mut r = p;
+    r.r_weight[0] = 0.0;
+    assert_eq!(
+        Tracker::new(Cylindrical, r, &X0, Options::default()).unwrap_err(),
+        TrackerError::BadWeight("R")
+    );
+    let mut r = p;
+    r.r_weight[1] = f64::NAN;
+    assert_eq!(
+        Tracker::new(Cylindrical, r, &X0, Options::default()).unwrap_err(),
+        TrackerError::BadWeight("R")
+    );
+    let mut m = p;
+    m.m3 = f64::NAN;
+    assert_eq!(
+        Tracker::new(Cylindrical, m, &X0, Options::default()).unwrap_err(),
+        TrackerError::NonFiniteModel
+    );
+    let o = Options {
+        torque_limit: Some([10.0, 0.0, 10.0]),
+        ..Options::default()
+    };
+    assert_eq!(
+        Tracker::new(Cylindrical, p, &X0, o).unwrap_err(),
+        TrackerError::BadTorqueLimit { joint: 1 }
+    );
+    let mut x = X0;
+    x[0] = f64::NEG_INFINITY;
+    assert_eq!(
+        Tracker::new(Cylindrical, p, &x, Options::default()).unwrap_err(),
+        TrackerError::NonFiniteState { index: 0 }
+    );
+}
+
+#[test]
+fn unstabilizable_and_unconverged_solves_are_errors() {
+    // joint 2 is an unstable mode (ẍ₂ = 4 x₂ + u₂·0) that no input reaches
+    let mut a = [[0.0; 4]; 4];
+    a[0][2] = 1.0;
+    a[1][3] = 1.0;
+    a[3][1] = 4.0;
+    let b = [[0.0, 0.0], [0.0, 0.0], [1.0, 0.0], [0.0, 0.0]];
+    let q = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    let p = MatParams {
+        a,
+        b,
+        q,
+        r: [[1.0, 0.0], [0.0, 1.0]],
+    };
+    let e = Tracker::new(Matrices, p, &[0.0; 4], Options::default()).unwrap_err();
+    assert_eq!(e, TrackerError::NotStabilizable);
+    // a stabilizable pair, but one doubling step is not enough
+    let mut b2 = b;
+    b2[3][1] = 1.0;
+    let p2 = MatParams { b: b2, ..p };
+    assert!(Tracker::new(Matrices, p2, &[0.0; 4], Options::default()).is_ok());
+    let one = Options {
+        max_doublings: 1,
+        ..Options::default()
+    };
+    assert!(matches!(
+        Tracker::new(Matrices, p2, &[0.0; 4], one).unwrap_err(),
+        TrackerError::NoConvergence
+    ));
+    // and the same at a tick: the discrete solve gets one doubling
+    let mut t = Tracker::new(
+        Matrices,
+        p2,
+        &[0.0; 4],
+        Options {
+            mode: Mode::Discrete,
+            ..Options::default()
+        },
+    )
+    .unwrap();
+    let r = Reference {
+        x: [0.0; 4],
+        qdd: [0.0; 2],
+    };
+    assert!(t.step(&[0.1, 0.0, 0.0, 0.0], &r, 1e-2).is_ok());
+    let mut t1 = Tracker::new(
+        Matrices,
+        p2,
+        &[0.0; 4],
+        Options {
+            mode: Mode::Discrete,
+            max_doublings: 12,
+            ..Options::default()
+        },
+    )
+    .unwrap();
+    let x = [0.1, 0.0, 0.0, 0.0];
+    assert!(t1.step(&x, &r, 1e-2).is_ok());
+    // the discrete equation converges in fewer doublings at dt = 10 ms than
+    // at dt = 1 µs (factor e^{λ dt} nearer 1), where 12 are not enough
+    assert_eq!(t1.step(&x, &r, 1e-6), Err(TrackerError::NoConvergence));
+}
+
+#[test]
+fn torque_limits_saturate_and_are_reported() {
+    let lim = [5.0, 40.0, 5.0];
+    let mut t = Tracker::new(
+        Cylindrical,
+        cylindrical::Params::default(),
+        &X0,
+        Options {
+            torque_limit: Some(lim),
+            ..Options::default()
+        },
+    )
+    .unwrap();
+    let mut free = tracker(Mode::Discrete);
+    let s = t.step(&X0, &reference(0.0), 1e-3).unwrap();
+    let f = free.step(&X0, &reference(0.0), 1e-3).unwrap();
+    assert!(s.saturated);
+    for i in 0..3 {
+        assert!(s.u[i].abs() <= lim[i]);
+        assert_eq!(s.saturated_joints[i], f.u[i].abs() > lim[i]);
+        if !s.saturated_joints[i] {
+            assert_eq!(s.u[i], f.u[i]);
+        } else {
+            assert_eq!(s.u[i], lim[i].copysign(f.u[i]));
+        }
+    }
+    assert!(!f.saturated);
+}
+
+#[test]
+fn without_feedforward_the_torque_is_eq_33() {
+    // flow and sdre without feedforward: exactly the generated control law at the tracker's S
+    for mode in [Mode::Flow, Mode::Sdre] {
+        let p = cylindrical::Params::default();
+        let mut t = Tracker::new(
+            Cylindrical,
+            p,
+            &X0,
+            Options {
+                mode,
+                feedforward: false,
+                ..Options::default()
+            },
+        )
+        .unwrap();
+        let x = [0.4, 2.0, 0.9, 0.3, -0.2, 0.1];
+        let r = reference(0.3);
+        let st = t.step(&x, &r, 1e-3).unwrap();
+        assert_eq!(
+            st.u,
+            cylindrical::control(&p, &x, &r.x, &t.riccati_packed())
+        );
+    }
+}
+
+#[test]
+fn an_overflowing_torque_is_an_error() {
+    let mut t = tracker(Mode::Discrete);
+    let mut r = reference(0.0);
+    r.qdd = [1e308; 3];
+    let before = t.riccati_packed();
+    assert_eq!(t.step(&X0, &r, 1e-3), Err(TrackerError::NonFiniteTorque));
+    assert_eq!(t.riccati_packed(), before);
+}
