@@ -173,7 +173,7 @@ where
     q: Mat<NS, NS>,
     r: Mat<N, N>,
     r_inv: Mat<N, N>,
-    /// the current Riccati matrix (for `Discrete`, X/dt of the last tick)
+    /// the current Riccati matrix (for `Discrete`, the last tick's DARE solution)
     s: Mat<NS, NS>,
     ticks: u64,
     arm: PhantomData<A>,
@@ -319,7 +319,7 @@ where
                         u[i] -= k[i][j] * (x[j] - reference.x[j]);
                     }
                 }
-                (scale(&xd, 1.0 / dt), u)
+                (xd, u)
             }
         };
         if self.options.feedforward {
@@ -355,8 +355,8 @@ where
     }
 
     /// The current Riccati matrix, packed as the generated code packs it
-    /// (for [`Mode::Discrete`]: the last tick's DARE solution divided by dt,
-    /// which tends to the continuous one as dt → 0).
+    /// (for [`Mode::Discrete`]: the last tick's DARE solution X, which with
+    /// the weights Q·dt, R·dt tends to the continuous S as dt → 0).
     pub fn riccati_packed(&self) -> [f64; NR] {
         pack::<NS, NR>(&self.s)
     }

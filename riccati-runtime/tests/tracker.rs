@@ -427,3 +427,22 @@ fn an_overflowing_torque_is_an_error() {
     assert_eq!(t.step(&X0, &r, 1e-3), Err(TrackerError::NonFiniteTorque));
     assert_eq!(t.riccati_packed(), before);
 }
+
+#[test]
+fn discrete_solution_tends_to_the_continuous_one_as_dt_shrinks() {
+    let x = [0.4, 2.0, 0.9, 0.3, -0.2, 0.1];
+    let continuous = {
+        let mut t = tracker(Mode::Sdre);
+        t.step(&x, &reference(0.0), 1e-3).unwrap();
+        t.riccati_matrix()
+    };
+    let mut last = f64::INFINITY;
+    for dt in [1e-2, 1e-3, 1e-4] {
+        let mut t = tracker(Mode::Discrete);
+        t.step(&x, &reference(0.0), dt).unwrap();
+        let d = rel_diff(&t.riccati_matrix(), &continuous);
+        assert!(d < last * 0.5, "dt = {dt}: {d:e} (previous {last:e})");
+        last = d;
+    }
+    assert!(last < 1e-2, "{last:e}");
+}

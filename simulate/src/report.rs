@@ -39,13 +39,25 @@ pub fn register_font() -> Result<PathBuf, String> {
     ))
 }
 
-const COLORS: [RGBColor; 6] = [
-    RGBColor(0, 0, 0),
-    RGBColor(214, 39, 40),
-    RGBColor(31, 119, 180),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(255, 127, 14),
+/// Line styles: (colour, width, dash (on, off) or solid). Index 0 is the
+/// reference ("desired"); run k of a figure set is drawn with style k + 1 in
+/// every figure, so a controller keeps its colour and line throughout. Later
+/// runs are drawn thinner and dashed, so a curve lying on an earlier one
+/// (`flow` under `sdre`) stays visible.
+const STYLES: [(RGBColor, u32, Option<(u32, u32)>); 13] = [
+    (RGBColor(0, 0, 0), 1, Some((6, 4))),
+    (RGBColor(214, 39, 40), 3, None),
+    (RGBColor(255, 127, 14), 3, None),
+    (RGBColor(31, 119, 180), 4, None),
+    (RGBColor(44, 160, 44), 2, Some((10, 5))),
+    (RGBColor(148, 103, 189), 2, None),
+    (RGBColor(140, 86, 75), 3, None),
+    (RGBColor(227, 119, 194), 2, Some((4, 3))),
+    (RGBColor(127, 127, 127), 2, Some((12, 4))),
+    (RGBColor(188, 189, 34), 2, None),
+    (RGBColor(23, 190, 207), 2, Some((8, 3))),
+    (RGBColor(31, 60, 90), 1, None),
+    (RGBColor(120, 20, 20), 1, Some((3, 3))),
 ];
 
 /// One curve: label and points.
@@ -54,8 +66,8 @@ pub struct Series {
     pub label: String,
     /// (t, y) points, finite
     pub points: Vec<(f64, f64)>,
-    /// dashed
-    pub dashed: bool,
+    /// index into the style table: 0 for the reference, k + 1 for run k
+    pub style: usize,
 }
 
 /// A line chart with a y range that keeps the non-diverged curves readable.
@@ -94,7 +106,10 @@ where
             (-1.0, 1.0)
         }
     });
-    let mut c = ChartBuilder::on(area)
+    // The legend has its own column at the right, so it never covers data.
+    let (w, _) = area.dim_in_pixel();
+    let (plot, legend) = area.split_horizontally(w.saturating_sub(LEGEND_WIDTH));
+    let mut c = ChartBuilder::on(&plot)
         .caption(&chart.title, ("sans-serif", 20))
         .margin(10)
         .x_label_area_size(35)
@@ -108,43 +123,46 @@ where
         .draw()
         .map_err(|e| e.to_string())?;
     for (k, s) in chart.series.iter().enumerate() {
-        let color = COLORS[k % COLORS.len()];
+        let (color, width, dash) = STYLES[s.style % STYLES.len()];
         let pts: Vec<(f64, f64)> = s
             .points
             .iter()
             .map(|&(t, y)| (t, y.clamp(lo, hi)))
             .collect();
-        let style = color.stroke_width(if s.dashed { 1 } else { 2 });
-        let series = if s.dashed {
-            c.draw_series(DashedLineSeries::new(pts, 6, 4, style))
-        } else {
-            c.draw_series(LineSeries::new(pts, style))
+        let style = color.stroke_width(width);
+        match dash {
+            Some((on, off)) => c.draw_series(DashedLineSeries::new(pts, on, off, style)),
+            None => c.draw_series(LineSeries::new(pts, style)),
         }
         .map_err(|e| e.to_string())?;
-        series.label(&s.label).legend(move |(x, y)| {
-            PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
-        });
+        let y = 40 + 22 * k as i32;
+        legend
+            .draw(&PathElement::new(vec![(8, y), (40, y)], style))
+            .map_err(|e| e.to_string())?;
+        legend
+            .draw(&Text::new(
+                s.label.clone(),
+                (46, y - 7),
+                ("sans-serif", 13).into_font().color(&BLACK),
+            ))
+            .map_err(|e| e.to_string())?;
     }
-    c.configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(|e| e.to_string())?;
     area.present().map_err(|e| e.to_string())
 }
+
+/// Width in pixels of the legend column.
+const LEGEND_WIDTH: u32 = 300;
 
 /// Writes `dir/name.svg` and `dir/name.png`.
 pub fn save(chart: &Chart, dir: &Path, name: &str, t_end: f64) -> Result<(), String> {
     let svg = dir.join(format!("{name}.svg"));
     let png = dir.join(format!("{name}.png"));
     {
-        let area = SVGBackend::new(&svg, (900, 500)).into_drawing_area();
+        let area = SVGBackend::new(&svg, (900 + LEGEND_WIDTH, 500)).into_drawing_area();
         draw(&area, chart, t_end)?;
     }
     {
-        let area = BitMapBackend::new(&png, (900, 500)).into_drawing_area();
+        let area = BitMapBackend::new(&png, (900 + LEGEND_WIDTH, 500)).into_drawing_area();
         draw(&area, chart, t_end)?;
     }
     Ok(())
@@ -200,14 +218,14 @@ pub fn figures(
             series.push(Series {
                 label: "desired".into(),
                 points: r.t.iter().zip(&r.x_ref).map(|(t, x)| (*t, x[i])).collect(),
-                dashed: true,
+                style: 0,
             });
         }
-        for r in runs {
+        for (k, r) in runs.iter().enumerate() {
             series.push(Series {
                 label: label(r),
                 points: r.t.iter().zip(&r.x).map(|(t, x)| (*t, x[i])).collect(),
-                dashed: false,
+                style: k + 1,
             });
         }
         let extra: Vec<f64> = reference
@@ -231,10 +249,11 @@ pub fn figures(
     for i in 0..n {
         let series = runs
             .iter()
-            .map(|r| Series {
+            .enumerate()
+            .map(|(k, r)| Series {
                 label: label(r),
                 points: r.t.iter().zip(&r.u).map(|(t, u)| (*t, u[i])).collect(),
-                dashed: false,
+                style: k + 1,
             })
             .collect();
         let chart = Chart {
@@ -255,7 +274,8 @@ pub fn figures(
     for i in 0..n {
         let series = runs
             .iter()
-            .map(|r| Series {
+            .enumerate()
+            .map(|(k, r)| Series {
                 label: label(r),
                 points: r
                     .t
@@ -263,7 +283,7 @@ pub fn figures(
                     .zip(r.x.iter().zip(&r.x_ref))
                     .map(|(t, (x, d))| (*t, x[i] - d[i]))
                     .collect(),
-                dashed: false,
+                style: k + 1,
             })
             .collect();
         let chart = Chart {
@@ -281,44 +301,88 @@ pub fn figures(
         save(&chart, dir, &stem, t_end)?;
         out.push((stem, chart.title.clone()));
     }
-    let symlog = |v: f64| v.signum() * (1.0 + v.abs()).log10();
-    let mut series = Vec::new();
-    for r in runs.iter().filter(|r| !r.s_eig.is_empty()) {
-        series.push(Series {
-            label: format!("{} max", label(r)),
+    // The tracking error on a log scale: decay to zero and plateaus show.
+    let series: Vec<Series> = runs
+        .iter()
+        .enumerate()
+        .map(|(k, r)| Series {
+            label: label(r),
             points: r
                 .t
                 .iter()
-                .zip(&r.s_eig)
-                .map(|(t, e)| (*t, symlog(e.1)))
+                .zip(r.x.iter().zip(&r.x_ref))
+                .filter_map(|(t, (x, d))| {
+                    let e = (0..n).map(|i| (x[i] - d[i]).abs()).fold(0.0, f64::max);
+                    (e > 0.0).then(|| (*t, e.log10()))
+                })
                 .collect(),
-            dashed: false,
-        });
-        series.push(Series {
-            label: format!("{} min", r.controller),
-            points: r
-                .t
-                .iter()
-                .zip(&r.s_eig)
-                .map(|(t, e)| (*t, symlog(e.0)))
-                .collect(),
-            dashed: true,
-        });
-    }
+            style: k + 1,
+        })
+        .collect();
     let chart = Chart {
-        title: "Eigenvalues of S(t): min (dashed) and max".into(),
-        y_label: "sign(λ)·log10(1 + |λ|)".into(),
-        y_range: None,
+        title: "Tracking error max_i |q_i − q_d,i| (log scale)".into(),
+        y_label: "log10 error".into(),
+        y_range: log_range(&series),
         series,
     };
-    save(&chart, dir, "s_eigenvalues", t_end)?;
-    out.push(("s_eigenvalues".into(), chart.title.clone()));
+    save(&chart, dir, "error_log", t_end)?;
+    out.push(("error_log".into(), chart.title.clone()));
     Ok(out)
+}
+
+fn log_range(series: &[Series]) -> Option<(f64, f64)> {
+    let ys = series.iter().flat_map(|s| s.points.iter().map(|p| p.1));
+    let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+        (a.min(y), b.max(y))
+    });
+    lo.is_finite().then(|| (lo.floor(), hi.ceil()))
+}
+
+/// ‖S(t)‖₂ (the largest |eigenvalue|) on a log scale over [0, `t_window`]:
+/// `runs` are the Riccati runs sampled densely enough for the window. Writes
+/// `dir/s_norm.{svg,png}`; `styles` gives each run's style index (k + 1 of
+/// the figure set it belongs to).
+pub fn s_norm_figure(
+    runs: &[(&Trajectory, usize)],
+    dir: &Path,
+    t_window: f64,
+) -> Result<(String, String), String> {
+    let series: Vec<Series> = runs
+        .iter()
+        .map(|(r, style)| Series {
+            label: label(r),
+            points: r
+                .t
+                .iter()
+                .zip(&r.s_eig)
+                .filter(|(t, _)| **t <= t_window)
+                .filter_map(|(t, e)| {
+                    let v = e.0.abs().max(e.1.abs());
+                    (v > 0.0 && v.is_finite()).then(|| (*t, v.log10()))
+                })
+                .collect(),
+            style: *style,
+        })
+        .collect();
+    let chart = Chart {
+        title: format!("‖S(t)‖ over the first {t_window} s (log scale)"),
+        y_label: "log10 ‖S‖₂".into(),
+        y_range: log_range(&series),
+        series,
+    };
+    save(&chart, dir, "s_norm", t_window)?;
+    Ok(("s_norm".into(), chart.title))
 }
 
 fn fmt_vec(v: &[f64]) -> String {
     v.iter()
-        .map(|x| format!("{x:.4}"))
+        .map(|x| {
+            if *x != 0.0 && x.abs() < 1e-3 {
+                format!("{x:.2e}")
+            } else {
+                format!("{x:.4}")
+            }
+        })
         .collect::<Vec<_>>()
         .join(" / ")
 }
@@ -334,7 +398,7 @@ pub fn metrics_table(metrics: &[Metrics], t_from: f64) -> String {
     for m in metrics {
         let div = m
             .divergence_time
-            .map_or("—".into(), |t| format!("{t:.4} s"));
+            .map_or("—".into(), |t| format!("{t:.1e} s"));
         let (rms, maxe) = if m.rms_error.iter().all(|v| v.is_nan()) {
             ("(diverged before the window)".to_string(), "—".to_string())
         } else {

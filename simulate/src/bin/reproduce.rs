@@ -11,7 +11,11 @@ use std::time::{Duration, Instant};
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use simulate::controllers::{by_name, care_at};
-use simulate::report::{figures, metrics_json, metrics_table, register_font};
+use simulate::report::{figures, metrics_json, metrics_table, register_font, s_norm_figure};
+use simulate::sampled::{
+    mode_by_name, paper_reference_with_accel, simulate_sampled, tracker_by_name, SampledSettings,
+    TrackerSettings,
+};
 use simulate::{paper_reference, simulate, Metrics, Plant, Settings, Trajectory, PAPER_X0};
 
 const WINDOW: f64 = 5.0;
@@ -93,7 +97,7 @@ fn real_main() -> Result<(), String> {
     let font = register_font()?;
     let plant = Plant::by_name("cylindrical").ok_or("no generated cylindrical arm")?;
     let names = ["paper", "paper-identity", "flow", "sdre", "pid"];
-    let mut runs = Vec::new();
+    let mut runs: Vec<Trajectory> = Vec::new();
     for name in names {
         let tr = run(plant, name, &settings)?;
         eprintln!(
@@ -110,9 +114,88 @@ fn real_main() -> Result<(), String> {
         );
         runs.push(tr);
     }
+    // The fixed-rate tracker (riccati-runtime), sampled with zero-order hold.
+    let sampled_cases: [(&str, bool, f64); 7] = [
+        ("discrete", true, 1000.0),
+        ("discrete", false, 1000.0),
+        ("flow", true, 1000.0),
+        ("sdre", true, 1000.0),
+        ("discrete", true, 100.0),
+        ("flow", true, 100.0),
+        ("sdre", true, 100.0),
+    ];
+    let mut sampled = Vec::new();
+    for (mode, ff, rate) in sampled_cases {
+        let ts = TrackerSettings {
+            mode: mode_by_name(mode),
+            feedforward: Some(ff),
+            torque_limit: None,
+        };
+        let mut c = tracker_by_name("cylindrical", &PAPER_X0, &ts)?;
+        let ss = SampledSettings {
+            t_end: settings.t_end,
+            rate_hz: rate,
+            ..SampledSettings::default()
+        };
+        let mut tr = simulate_sampled(
+            plant,
+            c.as_mut(),
+            &paper_reference_with_accel,
+            &PAPER_X0,
+            &ss,
+        );
+        tr.controller = format!("{} @ {rate} Hz", tr.controller);
+        eprintln!(
+            "{:>16}: {} ticks, {:.2} s{}",
+            tr.controller,
+            (ss.t_end * rate) as usize,
+            tr.wall_seconds,
+            tr.divergence
+                .as_ref()
+                .map_or(String::new(), |(t, why)| format!(
+                    ", DIVERGED at t = {t:.4} s: {why}"
+                ))
+        );
+        sampled.push((mode, ff, rate, tr));
+    }
+    let n_continuous = runs.len();
+    // figures: the continuous runs and the 1 kHz tracker with and without feedforward
+    let mut fig_runs = runs.clone();
+    fig_runs.push(sampled[0].3.clone());
+    fig_runs.push(sampled[1].3.clone());
+    runs.extend(sampled.iter().map(|s| s.3.clone()));
     let metrics: Vec<Metrics> = runs.iter().map(|r| r.metrics(WINDOW)).collect();
     let joints: Vec<String> = ["q1", "q2", "q3"].iter().map(|s| s.to_string()).collect();
-    let figs = figures(&runs, &out, settings.t_end, &joints)?;
+    let mut figs = figures(&fig_runs, &out, settings.t_end, &joints)?;
+    // ‖S‖ over the first 0.2 s, sampled densely (same styles as above)
+    let early = |name: &str, dt_out: f64| -> Result<Trajectory, String> {
+        let s = Settings {
+            t_end: 0.2,
+            dt_out,
+            ..settings.clone()
+        };
+        run(plant, name, &s)
+    };
+    let early_runs = [
+        (early("paper", 1e-3)?, 1),
+        (early("paper-identity", 1e-6)?, 2),
+        (early("flow", 1e-3)?, 3),
+    ];
+    let mut s_norm_runs: Vec<(&Trajectory, usize)> =
+        early_runs.iter().map(|(r, k)| (r, *k)).collect();
+    s_norm_runs.push((&sampled[0].3, n_continuous + 1));
+    figs.push(s_norm_figure(&s_norm_runs, &out, 0.2)?);
+    // the escape time of the paper's scheme over integration tolerances
+    let mut escapes = Vec::new();
+    for rtol in [1e-7, 1e-9, 1e-11] {
+        let s = Settings {
+            t_end: 1.0,
+            rtol,
+            ..settings.clone()
+        };
+        let tr = run(plant, "paper", &s)?;
+        escapes.push((rtol, tr.divergence.map(|d| d.0)));
+    }
     std::fs::write(out.join("metrics.json"), metrics_json(&metrics, WINDOW))
         .map_err(|e| e.to_string())?;
 
@@ -155,6 +238,7 @@ fn real_main() -> Result<(), String> {
     let _ = writeln!(s, "- `paper (S0 = I)`: the same from S(0) = I.");
     let _ = writeln!(s, "- `flow`: time reversed, Ṡ = +(Q − SBR⁻¹BᵀS + SA + AᵀS), from the same S(0) (not the paper's method).");
     let _ = writeln!(s, "- `sdre`: the algebraic Riccati equation solved for A(x), B(x) at every evaluation (not the paper's method).");
+    let _ = writeln!(s, "- `tracker MODE @ RATE Hz`: the fixed-rate tracker of `riccati-runtime` called once per tick with zero-order hold (the plant integrated between ticks by Tsit5(4), rtol = 1e-9), u = G + M q̈_d + C q̇_d − K(x − x_d) (`no ff`: without the feedforward terms, i.e. eq. 33); `discrete`: K the discrete LQR gain of the zero-order-hold discretization of A(x), B(x) over the tick, with weights Q·dt, R·dt; `flow`: S advanced by one linearly implicit Euler step of the flow per tick; `sdre`: the algebraic equation solved per tick.");
     let _ = writeln!(s, "- `pid`: Kp = 50, Kd = 5, Ki = 0.1 on every joint, e = q_d − q, ė = q̇_d − q̇, no gravity compensation (the paper states only the gains).\n");
     let _ = writeln!(s, "## Metrics\n");
     s.push_str(&metrics_table(&metrics, WINDOW));
@@ -171,13 +255,33 @@ fn real_main() -> Result<(), String> {
             .copied()
             .unwrap_or((f64::NAN, f64::NAN))
     };
+    let escape_text = {
+        let times: Vec<f64> = escapes.iter().filter_map(|e| e.1).collect();
+        let each: Vec<String> = escapes
+            .iter()
+            .map(|(r, t)| match t {
+                Some(t) => format!("{t:.3} s at rtol = {r:e}"),
+                None => format!("no escape before 1 s at rtol = {r:e}"),
+            })
+            .collect();
+        let lo = times.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = times.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        format!(
+            "between {lo:.2} and {hi:.2} s over the tolerances tried ({}); the robust quantity is the growth \
+             rate of the linearisation at the algebraic solution, −2·min Re λ(A_cl) = {:.0} s⁻¹ (below)",
+            each.join(", "),
+            -2.0 * fastest
+        )
+    };
     match (pt, pit) {
         (Some((t1, why1)), Some((t2, why2))) => {
             let _ = writeln!(
                 s,
                 "**The proposed controller, implemented as printed, does not track: it diverges.** With S(0) the \
-                 stabilizing algebraic solution at x0 the forward Riccati integration blows up at t = {t1:.3} s ({why1}; \
-                 the last recorded eigenvalues of S lie in [{:.3e}, {:.3e}]); with S(0) = I at t = {t2:.2e} s ({why2}). \
+                 stabilizing algebraic solution at x0 the forward Riccati integration blows up ({why1} at t = {t1:.2} s in \
+                 the run above; the last recorded eigenvalues of S lie in [{:.3e}, {:.3e}]). That time is seeded by \
+                 rounding and by the integrator, so it is a range, not a number: {escape_text}. With S(0) = I it \
+                 blows up at t ≈ {t2:.0e} s ({why2}). \
                  The reason is structural, not numerical: eq. 21 is the Riccati equation of a finite-horizon problem, \
                  which is stable only when integrated backwards from a final condition (Remark 4 contrasts this \
                  correctly but draws the wrong conclusion). Forward in time, its linearisation about the stabilizing \
@@ -283,6 +387,49 @@ fn real_main() -> Result<(), String> {
                 .join(", ")
         );
     }
+    {
+        let find = |mode: &str, ff: bool, rate: f64| {
+            sampled
+                .iter()
+                .find(|s| s.0 == mode && s.1 == ff && s.2 == rate)
+                .map(|s| &s.3)
+                .expect("sampled run")
+        };
+        let late = |tr: &Trajectory| tr.metrics(15.0).max_error;
+        let with = late(find("discrete", true, 1000.0));
+        let without = late(find("discrete", false, 1000.0));
+        let mut at100 = Vec::new();
+        for mode in ["discrete", "flow", "sdre"] {
+            let tr = find(mode, true, 100.0);
+            at100.push(match &tr.divergence {
+                Some((t, why)) => format!("`{mode}` is unstable (diverges at t = {t:.2} s: {why})"),
+                None => format!(
+                    "`{mode}` is stable (max error over [15, 20] s: {})",
+                    fmt_e(&late(tr))
+                ),
+            });
+        }
+        let modes_1k: Vec<String> = ["flow", "sdre"]
+            .iter()
+            .map(|m| format!("`{m}` {}", fmt_e(&late(find(m, true, 1000.0)))))
+            .collect();
+        let _ = writeln!(
+            s,
+            "**With reference feedforward the error does decay.** The fixed-rate tracker (`riccati-runtime`, \
+             zero-order hold, plant integrated between ticks) adds M(q)q̈_d + C(q, q̇)q̇_d to the paper's law, \
+             which makes the error dynamics exactly x̃̇ = (A − BK)x̃ whatever the reference. At 1 kHz in its \
+             default `discrete` mode the max error over t ∈ [15, 20] s is {} per link with the feedforward and \
+             {} without it (the plateau of eq. 33); {} with the other modes. What remains with the feedforward \
+             is the sampling: q̈_d and q̇_d are held over each 1 ms tick. At 100 Hz: {}. The `discrete` mode \
+             designs the gain for the zero-order-hold discretization over the actual dt; the continuous-time \
+             designs `flow` and `sdre` assume continuous application of u, and at this rate the closed loop of \
+             the sampled continuous gain is unstable.\n",
+            fmt_e(&with),
+            fmt_e(&without),
+            modes_1k.join(", "),
+            at100.join("; ")
+        );
+    }
     let root = out
         .parent()
         .and_then(|p| p.parent())
@@ -332,6 +479,13 @@ fn real_main() -> Result<(), String> {
     println!("{}", metrics_table(&metrics, WINDOW));
     println!("report: {}", out.join("report.md").display());
     Ok(())
+}
+
+fn fmt_e(v: &[f64]) -> String {
+    v.iter()
+        .map(|x| format!("{x:.1e}"))
+        .collect::<Vec<_>>()
+        .join(" / ")
 }
 
 fn fmt(v: &[f64]) -> String {
