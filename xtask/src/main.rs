@@ -10,6 +10,8 @@ usage:
   cargo xtask bench                                     generated Rust vs nalgebra vs CasADi C -> target/bench/report.md
   cargo xtask reproduce                                 the paper's Section 5 experiment -> target/reproduce/report.md
   cargo xtask simulate --model NAME --controller NAME [--t-end T] [--s0 care|identity] [--x0 ..] [--ref 'e1; e2; ..']
+  cargo xtask simulate --model NAME --rate HZ [--mode flow|sdre|discrete] [--feedforward on|off] [--torque-limit a,b,..]
+                                                        the fixed-rate tracker, sampled with zero-order hold
   cargo xtask test                                      run every test (what CI runs)
   cargo xtask verify [--model NAME]                     CasADi cross-check of the generated code
   cargo xtask compare NAME [--hand FILE]                generated equations vs a hand derivation

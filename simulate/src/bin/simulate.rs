@@ -1,6 +1,11 @@
 //! `simulate --model NAME --controller NAME [--t-end T] [--s0 care|identity]
 //! [--x0 v,v,..] [--ref "e1; e2; .."] [--rtol R] [--out DIR]`: one closed-loop
-//! run of any generated arm. The reference x_d(t) is given as one expression
+//! run of any generated arm. With `--rate HZ`, `--mode flow|sdre|discrete`,
+//! `--feedforward on|off` or `--torque-limit a,b,..` (or `--controller
+//! tracker`) the controller is the fixed-rate tracker of `riccati-runtime`,
+//! sampled at HZ (default 1000) with zero-order hold; q̈_d for its
+//! feedforward is exact for the default references and by central
+//! differences of the velocity entries for `--ref`. The reference x_d(t) is given as one expression
 //! of `t` per state in the arm language (`sin(t)`, `1 + cos(t)`, `t^2/2`, …);
 //! by default it is the paper's for the cylindrical arm and
 //! q_d,i = 0.5 sin(t + i), q̇_d,i = 0.5 cos(t + i) otherwise. Writes the
@@ -14,6 +19,10 @@ use riccati_core::expr::{Ctx, Evaluator, Id};
 use riccati_core::parse::{parse_expr, Expr};
 use simulate::controllers::{by_name, InitialS};
 use simulate::report::{figures, metrics_json, metrics_table, register_font};
+use simulate::sampled::{
+    default_reference_with_accel, mode_by_name, paper_reference_with_accel, simulate_sampled,
+    tracker_by_name, with_accel, ReferenceWithAccel, SampledSettings, TrackerSettings,
+};
 use simulate::{default_reference, paper_reference, simulate, Plant, Settings, PAPER_X0};
 
 fn lower(ctx: &mut Ctx, e: &Expr) -> Result<Id, String> {
@@ -95,6 +104,7 @@ fn real_main() -> Result<(), String> {
     let (mut model, mut controller, mut s0, mut x0, mut reference, mut out) =
         (None, None, None, None, None, None);
     let mut settings = Settings::default();
+    let (mut tracker, mut rate): (Option<TrackerSettings>, Option<f64>) = (None, None);
     let mut it = args.iter();
     while let Some(a) = it.next() {
         let mut val = || it.next().cloned().ok_or(format!("{a} needs a value"));
@@ -122,20 +132,69 @@ fn real_main() -> Result<(), String> {
                 x0 = Some(v.map_err(|_| "--x0 needs comma-separated numbers")?);
             }
             "--ref" => reference = Some(val()?),
+            "--rate" => {
+                let r: f64 = val()?
+                    .parse()
+                    .map_err(|_| "--rate needs a number of ticks per second")?;
+                if !(r.is_finite() && r > 0.0) {
+                    return Err(format!(
+                        "--rate {r}: needs a positive number of ticks per second"
+                    ));
+                }
+                tracker.get_or_insert(TrackerSettings::default());
+                rate = Some(r);
+            }
+            "--mode" => {
+                let v = val()?;
+                let m = mode_by_name(&v)
+                    .ok_or_else(|| format!("--mode `{v}`: expected flow, sdre or discrete"))?;
+                tracker.get_or_insert(TrackerSettings::default()).mode = Some(m);
+            }
+            "--feedforward" => {
+                let f = match val()?.as_str() {
+                    "on" => true,
+                    "off" => false,
+                    other => return Err(format!("--feedforward `{other}`: expected on or off")),
+                };
+                tracker
+                    .get_or_insert(TrackerSettings::default())
+                    .feedforward = Some(f);
+            }
+            "--torque-limit" => {
+                let v: Result<Vec<f64>, _> =
+                    val()?.split(',').map(|x| x.trim().parse::<f64>()).collect();
+                tracker
+                    .get_or_insert(TrackerSettings::default())
+                    .torque_limit =
+                    Some(v.map_err(|_| {
+                        "--torque-limit needs comma-separated numbers, one per joint"
+                    })?);
+            }
             "--out" => out = Some(PathBuf::from(val()?)),
             other => return Err(format!("unknown argument `{other}`")),
         }
     }
     let model = model.ok_or("--model NAME is required")?;
-    let controller = controller
-        .ok_or("--controller NAME is required (paper, paper-identity, flow, sdre, pid)")?;
+    let controller = match (controller, &tracker) {
+        (Some(c), Some(_)) if c != "tracker" => {
+            return Err(format!(
+                "--rate, --mode, --feedforward and --torque-limit run the fixed-rate tracker; \
+                 `--controller {c}` is a continuous-time controller (leave it out, or say `--controller tracker`)"
+            ))
+        }
+        (Some(c), _) => c,
+        (None, Some(_)) => "tracker".to_string(),
+        (None, None) => {
+            return Err("--controller NAME is required (paper, paper-identity, flow, sdre, pid, tracker)".into())
+        }
+    };
     let plant = Plant::by_name(&model).ok_or_else(|| {
         let names: Vec<&str> = generated::registry::ARMS.iter().map(|a| a.name).collect();
         format!("no generated arm `{model}`; have {}", names.join(", "))
     })?;
     let ns = plant.state();
     let n = plant.dof();
-    let mut ctl = by_name(&controller, s0).ok_or(format!("unknown controller `{controller}`"))?;
+    let reference_text = reference.clone();
     let reference: Box<dyn Fn(f64) -> Vec<f64>> = match reference {
         Some(text) => reference_from(&text, ns)?,
         None if model == "cylindrical" => Box::new(paper_reference),
@@ -147,14 +206,35 @@ fn real_main() -> Result<(), String> {
         None if model == "cylindrical" => PAPER_X0.to_vec(),
         None => vec![0.0; ns],
     };
-    let tr = simulate(
-        plant,
-        ctl.as_mut(),
-        reference.as_ref(),
-        &x0,
-        &settings,
-        |_| {},
-    );
+    let tr = if controller == "tracker" {
+        let ts = tracker.unwrap_or_default();
+        let mut c = tracker_by_name(&model, &x0, &ts)?;
+        let with_acc: Box<ReferenceWithAccel> = match reference_text {
+            Some(text) => with_accel(reference_from(&text, ns)?, n),
+            None if model == "cylindrical" => Box::new(paper_reference_with_accel),
+            None => Box::new(default_reference_with_accel(n)),
+        };
+        let ss = SampledSettings {
+            t_end: settings.t_end,
+            rate_hz: rate.unwrap_or(1000.0),
+            rtol: settings.rtol.min(1e-9),
+            ..SampledSettings::default()
+        };
+        let mut tr = simulate_sampled(plant, c.as_mut(), with_acc.as_ref(), &x0, &ss);
+        tr.controller = format!("{} @ {} Hz", tr.controller, ss.rate_hz);
+        tr
+    } else {
+        let mut ctl =
+            by_name(&controller, s0).ok_or(format!("unknown controller `{controller}`"))?;
+        simulate(
+            plant,
+            ctl.as_mut(),
+            reference.as_ref(),
+            &x0,
+            &settings,
+            |_| {},
+        )
+    };
     let from = (settings.t_end / 4.0).min(5.0);
     let m = tr.metrics(from);
     let out = out.unwrap_or_else(|| PathBuf::from(format!("target/simulate/{model}-{controller}")));
