@@ -138,6 +138,8 @@ pub struct FnSpec<'a> {
     pub ret: TokenStream,
     /// What it returns.
     pub shape: Shape,
+    /// Elementary functions as `libm::f(x)` instead of `x.f()` (`math: libm`).
+    pub libm: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, PartialOrd)]
@@ -153,6 +155,7 @@ struct Emitter<'a> {
     inputs: Option<&'a HashMap<Sym, Input>>,
     bound: HashMap<Id, TokenStream>,
     ops: OpCount,
+    libm: bool,
 }
 
 /// A non-negative `f64` literal (unsuffixed; the context types it).
@@ -226,6 +229,15 @@ impl Emitter<'_> {
                         paren(t, p, Prec::Atom)
                     }
                 };
+                if self.libm {
+                    // libm names ln `log`; the argument needs no parentheses
+                    let m = format_ident!("{}", if f.name() == "ln" { "log" } else { f.name() });
+                    let arg = match self.ctx.as_const(a) {
+                        Some(_) => recv,
+                        None => self.emit(a).0,
+                    };
+                    return (quote!(libm::#m(#arg)), Prec::Atom);
+                }
                 let m = format_ident!("{}", f.name());
                 (quote!(#recv.#m()), Prec::Atom)
             }
@@ -300,6 +312,10 @@ impl Emitter<'_> {
         }
         if k > 4 {
             self.ops.call += 1;
+            if self.libm {
+                let kl = Literal::f64_unsuffixed(f64::from(k));
+                return (quote!(libm::pow(#e, #kl)), Prec::Atom);
+            }
             let kl = Literal::i32_unsuffixed(k);
             return (quote!(#e.powi(#kl)), Prec::Atom);
         }
@@ -395,7 +411,7 @@ pub fn op_estimate(ctx: &Ctx, roots: &[Id]) -> usize {
 /// The exact count of [`op_estimate`]'s quantity, by running the emitter
 /// with placeholder symbols (slower; for tests).
 pub fn op_count(ctx: &Ctx, roots: &[Id]) -> usize {
-    emit_body(ctx, None, "op_count", roots, &HashMap::new())
+    emit_body(ctx, None, "op_count", roots, &HashMap::new(), false)
         .ops
         .total()
 }
@@ -480,6 +496,7 @@ fn emit_body(
     fname: &str,
     outputs: &[Id],
     pre: &HashMap<Id, TokenStream>,
+    libm: bool,
 ) -> Body {
     let stop: HashSet<Id> = pre.keys().copied().collect();
     let mut em = Emitter {
@@ -487,6 +504,7 @@ fn emit_body(
         inputs,
         bound: pre.clone(),
         ops: OpCount::default(),
+        libm,
     };
     let mut lets = TokenStream::new();
     // Inputs bound as locals, in symbol order.
@@ -553,7 +571,14 @@ fn arg_list(args: &[(&'static str, TokenStream)], used: &[&'static str]) -> Vec<
 /// Emits one unrolled function.
 pub fn emit_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> EmittedFn {
     let outputs = spec.shape.ids();
-    let body = emit_body(ctx, Some(inputs), spec.name, &outputs, &HashMap::new());
+    let body = emit_body(
+        ctx,
+        Some(inputs),
+        spec.name,
+        &outputs,
+        &HashMap::new(),
+        spec.libm,
+    );
     let mut outs = body.outs.into_iter();
     let mut take = |k: usize| -> TokenStream {
         let items: Vec<TokenStream> = outs.by_ref().take(k).collect();
@@ -635,7 +660,14 @@ pub fn emit_split_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) 
     frontier.dedup();
     let nw = Literal::usize_unsuffixed(frontier.len());
     let shared_name = format_ident!("{}_shared", spec.name);
-    let shared = emit_body(ctx, Some(inputs), spec.name, &frontier, &HashMap::new());
+    let shared = emit_body(
+        ctx,
+        Some(inputs),
+        spec.name,
+        &frontier,
+        &HashMap::new(),
+        spec.libm,
+    );
     let pre: HashMap<Id, TokenStream> = frontier
         .iter()
         .enumerate()
@@ -666,7 +698,7 @@ pub fn emit_split_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) 
     let mut calls = TokenStream::new();
     let mut col_vars = Vec::new();
     for (k, col) in cols.iter().enumerate() {
-        let b = emit_body(ctx, Some(inputs), spec.name, col, &pre);
+        let b = emit_body(ctx, Some(inputs), spec.name, col, &pre, spec.libm);
         ops += b.ops;
         let mut args = arg_list(&spec.args, &b.used_args);
         let w_name = if b.used_args.contains(&"w") {

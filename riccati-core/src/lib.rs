@@ -237,7 +237,18 @@ pub fn models_from_file(text: &str) -> Result<Vec<Model>, Errors> {
 /// Generates every model of a source file; all errors of all blocks are
 /// reported, and nothing is returned unless every block is valid.
 pub fn generate_from_file(text: &str) -> Result<Vec<Module>, Errors> {
+    generate_from_file_with(text, None)
+}
+
+/// [`generate_from_file`], with `libm` (when given) overriding every block's
+/// `math:` field (`cargo xtask generate --math libm|std`).
+pub fn generate_from_file_with(text: &str, libm: Option<bool>) -> Result<Vec<Module>, Errors> {
     let mut models = models_from_file(text)?;
+    if let Some(l) = libm {
+        for m in &mut models {
+            m.libm = l;
+        }
+    }
     let mut names: Vec<String> = Vec::new();
     for m in &models {
         if names.contains(&m.name) {

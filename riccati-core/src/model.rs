@@ -176,6 +176,9 @@ pub struct Model {
     /// Matrix-valued Jacobians above this many operations are emitted split
     /// by columns (`split_above:` field, default [`SPLIT_ABOVE`]).
     pub split_above: usize,
+    /// Elementary functions as `libm::f(x)` calls (`math: libm`) instead of
+    /// `x.f()` methods of std.
+    pub libm: bool,
 }
 
 impl Model {
@@ -873,6 +876,7 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         source,
         jacobians: def.jacobians.as_ref().is_none_or(|f| f.value),
         split_above: def.split_above.as_ref().map_or(SPLIT_ABOVE, |f| f.value),
+        libm: def.math.as_ref().is_some_and(|f| f.value),
     })
 }
 

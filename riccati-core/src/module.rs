@@ -278,6 +278,7 @@ pub fn generate(model: &mut Model) -> Module {
                 args: vec![("p", p_ty.clone()), ("q", q_ty.clone())],
                 ret: mat(quote!(DOF), quote!(DOF)),
                 shape: Shape::Matrix(model.mass.clone()),
+                libm: model.libm,
             },
             &by_q,
         ),
@@ -288,6 +289,7 @@ pub fn generate(model: &mut Model) -> Module {
                 args: vec![("p", p_ty.clone()), ("q", q_ty.clone()), ("dq", q_ty.clone())],
                 ret: mat(quote!(DOF), quote!(DOF)),
                 shape: Shape::Matrix(model.coriolis.clone()),
+                libm: model.libm,
             },
             &by_q,
         ),
@@ -298,6 +300,7 @@ pub fn generate(model: &mut Model) -> Module {
                 args: vec![("p", p_ty.clone()), ("q", q_ty.clone())],
                 ret: quote!([f64; DOF]),
                 shape: Shape::Vector(model.gravity.clone()),
+                libm: model.libm,
             },
             &by_q,
         ),
@@ -310,6 +313,7 @@ pub fn generate(model: &mut Model) -> Module {
                 args: vec![("p", p_ty.clone()), ("x", x_ty.clone())],
                 ret: quote!((#a_ty, #b_ty)),
                 shape: Shape::Pair(sys.a.clone(), sys.b.clone()),
+                libm: model.libm,
             },
             &by_x,
         ),
@@ -320,6 +324,7 @@ pub fn generate(model: &mut Model) -> Module {
                 args: vec![("p", p_ty.clone()), ("x", x_ty.clone()), ("u", q_ty.clone())],
                 ret: quote!([f64; STATE]),
                 shape: Shape::Vector(sys.dynamics.clone()),
+                libm: model.libm,
             },
             &by_x,
         ),
@@ -334,6 +339,7 @@ pub fn generate(model: &mut Model) -> Module {
                 args: vec![("p", p_ty.clone()), ("x", x_ty.clone()), ("s", s_ty.clone())],
                 ret: quote!([f64; RICCATI]),
                 shape: Shape::Vector(sys.riccati.clone()),
+                libm: model.libm,
             },
             &by_x,
         ),
@@ -349,6 +355,7 @@ pub fn generate(model: &mut Model) -> Module {
                 ],
                 ret: quote!([f64; DOF]),
                 shape: Shape::Vector(sys.control.clone()),
+                libm: model.libm,
             },
             &by_x,
         ),
@@ -365,6 +372,7 @@ pub fn generate(model: &mut Model) -> Module {
                 args: vec![("p", p_ty.clone()), ("x", x_ty.clone()), ("s", s_ty.clone())],
                 ret: mat(quote!(RICCATI), quote!(RICCATI)),
                 shape: Shape::Matrix(sys.riccati_jacobian_s.clone()),
+                libm: model.libm,
             },
             &by_x,
         ),
@@ -375,6 +383,7 @@ pub fn generate(model: &mut Model) -> Module {
                 args: vec![("p", p_ty.clone()), ("x", x_ty.clone()), ("s", s_ty.clone())],
                 ret: mat(quote!(RICCATI), quote!(STATE)),
                 shape: Shape::Matrix(sys.riccati_jacobian_x.clone()),
+                libm: model.libm,
             },
             &by_x,
         ),
@@ -385,6 +394,7 @@ pub fn generate(model: &mut Model) -> Module {
                 args: vec![("p", p_ty.clone()), ("x", x_ty.clone()), ("u", q_ty.clone())],
                 ret: quote!((#a_ty, #b_ty)),
                 shape: Shape::Pair(sys.dynamics_jacobian_x.clone(), sys.dynamics_jacobian_u.clone()),
+                libm: model.libm,
             },
             &by_x,
         ),
@@ -400,6 +410,7 @@ pub fn generate(model: &mut Model) -> Module {
                 ],
                 ret: mat(quote!(DOF), quote!(STATE)),
                 shape: Shape::Matrix(sys.control_jacobian.clone()),
+                libm: model.libm,
             },
             &by_x,
         ),
@@ -528,6 +539,11 @@ pub fn generate(model: &mut Model) -> Module {
     if !model.jacobians {
         mdocs.push(
             " Generated with `jacobians: false`: the four Jacobian functions are left out.".into(),
+        );
+    }
+    if model.libm {
+        mdocs.push(
+            " Generated with `math: libm`: elementary functions are calls into the `libm` crate, so the module builds in `#![no_std]` crates (add `libm` as a dependency).".into(),
         );
     }
     Module {

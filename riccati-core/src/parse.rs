@@ -138,11 +138,14 @@ pub struct ArmDef {
     /// matrix-valued Jacobian function with more operations than this is
     /// emitted as one helper per column (see `codegen::emit_split_fn`)
     pub split_above: Option<Field<usize>>,
+    /// `math: std | libm` (default std): emit `x.sin()` or `libm::sin(x)`
+    /// (the latter for `#![no_std]` crates)
+    pub math: Option<Field<bool>>,
     /// Span of the whole block (for errors about missing fields).
     pub span: Span,
 }
 
-const FIELDS: [&str; 12] = [
+const FIELDS: [&str; 13] = [
     "name",
     "joints",
     "params",
@@ -155,6 +158,7 @@ const FIELDS: [&str; 12] = [
     "r_weight",
     "jacobians",
     "split_above",
+    "math",
 ];
 
 /// Splits a token sequence at top-level commas. Each piece carries the span of
@@ -399,6 +403,26 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
         },
         None => None,
     };
+    let math = match take("math") {
+        Some((_, key, v, vspan)) => match v.as_slice() {
+            [TokenTree::Ident(id)] if id == "std" || id == "libm" => Some(Field {
+                key,
+                value: id == "libm",
+            }),
+            [] => {
+                errs.push(Error::new(vspan, "expected `std` or `libm` after `math:`"));
+                None
+            }
+            [first, ..] => {
+                errs.push(Error::new(
+                    first.span(),
+                    "expected `std` (x.sin()) or `libm` (libm::sin(x), for no_std)",
+                ));
+                None
+            }
+        },
+        None => None,
+    };
     let jacobians = match take("jacobians") {
         Some((_, key, v, vspan)) => match v.as_slice() {
             [TokenTree::Ident(id)] if id == "true" || id == "false" => Some(Field {
@@ -508,6 +532,7 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
             r_weight,
             jacobians,
             split_above,
+            math,
             span: block_span,
         }),
         _ => Err(Errors::one(Error::new(

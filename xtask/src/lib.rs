@@ -116,10 +116,20 @@ pub fn generate_source(
     label: &str,
     out_dir: &Path,
 ) -> Result<Vec<Generated>, TaskError> {
+    generate_source_with(source, label, out_dir, None)
+}
+
+/// [`generate_source`] with `libm` overriding the blocks' `math:` field.
+pub fn generate_source_with(
+    source: &Path,
+    label: &str,
+    out_dir: &Path,
+    libm: Option<bool>,
+) -> Result<Vec<Generated>, TaskError> {
     let text = fs::read_to_string(source)
         .map_err(|e| TaskError::Other(format!("{}: {e}", source.display())))?;
     let start = Instant::now();
-    let modules = riccati_core::generate_from_file(&text)
+    let modules = riccati_core::generate_from_file_with(&text, libm)
         .map_err(|e| TaskError::BadInput(e.render(label)))?;
     let seconds = start.elapsed().as_secs_f64() / modules.len().max(1) as f64;
     Ok(modules
@@ -196,6 +206,14 @@ pub fn generate_workspace(check: bool) -> Result<Vec<Generated>, TaskError> {
         return Err(TaskError::BadInput(bad.join("\n")));
     }
     all.push(registry(&all, &out_dir));
+    // One module in `math: libm` mode for the crate that CI builds as `#![no_std]`.
+    let planar2 = root.join("arm-models/src/planar2.rs");
+    all.extend(generate_source_with(
+        &planar2,
+        "arm-models/src/planar2.rs",
+        &root.join("no-std-check/src"),
+        Some(true),
+    )?);
     let lib = fs::read_to_string(out_dir.join("lib.rs")).unwrap_or_default();
     let missing: Vec<&str> = all
         .iter()
@@ -257,9 +275,10 @@ pub fn generate_model_file(
     model: &Path,
     out: &Path,
     check: bool,
+    libm: Option<bool>,
 ) -> Result<Vec<Generated>, TaskError> {
     let label = model.display().to_string();
-    let all = generate_source(model, &label, out)?;
+    let all = generate_source_with(model, &label, out, libm)?;
     commit(&all, check)?;
     Ok(all)
 }

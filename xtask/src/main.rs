@@ -18,7 +18,9 @@ usage:
   cargo xtask import-urdf FILE [--tip LINK] [--name NAME] --out arm-models/src/NAME.rs
                                                         an arm file (kinematics block) from a URDF's serial chain
   cargo xtask generate [--check]                        regenerate generated/src from arm-models/src
-  cargo xtask generate --model FILE --out DIR [--check]  generate DIR/<name>.rs for each arm! block in FILE
+  cargo xtask generate --model FILE --out DIR [--check] [--math libm|std]
+                                                        generate DIR/<name>.rs for each arm! block in FILE
+                                                        (--math libm: libm::sin(x) instead of x.sin(), for no_std)
 
 --check writes nothing and fails (exit 1), naming the stale files, when the output would differ.
 Invalid model text exits with code 2 and `file:line:col: message` lines.";
@@ -32,12 +34,24 @@ fn run(args: &[String]) -> Result<(), TaskError> {
             let mut check = false;
             let mut model = None;
             let mut out = None;
+            let mut libm = None;
             let mut it = args[1..].iter();
             while let Some(a) = it.next() {
                 match a.as_str() {
                     "--check" => check = true,
                     "--model" => model = it.next().map(PathBuf::from),
                     "--out" => out = it.next().map(PathBuf::from),
+                    "--math" => {
+                        libm = match it.next().map(String::as_str) {
+                            Some("libm") => Some(true),
+                            Some("std") => Some(false),
+                            _ => {
+                                return Err(TaskError::BadInput(
+                                    "--math: expected `libm` or `std`".into(),
+                                ))
+                            }
+                        }
+                    }
                     other => {
                         return Err(TaskError::Other(format!(
                             "unknown argument `{other}`\n{USAGE}"
@@ -47,7 +61,12 @@ fn run(args: &[String]) -> Result<(), TaskError> {
             }
             let generated = match (model, out) {
                 (None, None) => generate_workspace(check)?,
-                (Some(m), Some(o)) => generate_model_file(&m, &o, check)?,
+                (Some(m), Some(o)) => generate_model_file(&m, &o, check, libm)?,
+                (None, None) if libm.is_some() => {
+                    return Err(TaskError::BadInput(
+                        "--math applies with --model FILE --out DIR (the workspace's models set `math:` in their blocks)".into(),
+                    ))
+                }
                 _ => {
                     return Err(TaskError::Other(format!(
                         "--model and --out go together\n{USAGE}"
