@@ -6,25 +6,23 @@
 //! but `core`/`std`, so it can also be copied into any crate.
 //!
 //! ```
-//! use generated::cylindrical::{control, dynamics, pack, riccati_rhs, Params, STATE};
+//! use generated::cylindrical::{control, pack, riccati_rhs, state_matrices, Params, STATE};
 //!
 //! let p = Params::default();
-//! let mut x = [0.5, 2.25, 0.75, 0.0, 0.0, 0.0];
+//! let x = [0.5, 2.25, 0.75, 0.0, 0.0, 0.0];
+//! let (a, b) = state_matrices(&p, &x);          // eq. 7
+//! assert_eq!(a[0][3], 1.0);                     // q̇ block of A
+//! assert!(b[3][0] > 0.0);                       // M⁻¹ block of B
 //! let mut s_full = [[0.0; STATE]; STATE];
 //! for i in 0..STATE { s_full[i][i] = 1.0; }
-//! let mut s = pack(&s_full);
-//! let dt = 1e-5;
-//! for k in 0..10 {
-//!     let t = k as f64 * dt;
-//!     let x_ref = [t.sin(), 1.0 + t.cos(), 1.0 + t.sin(), t.cos(), -t.sin(), t.cos()];
-//!     let u = control(&p, &x, &x_ref, &s);     // eq. 33
-//!     let s_dot = riccati_rhs(&p, &x, &s);     // eq. 21
-//!     let x_dot = dynamics(&p, &x, &u);        // eq. 6
-//!     for i in 0..s.len() { s[i] += dt * s_dot[i]; }   // use a real (stiff) ODE solver here
-//!     for i in 0..STATE { x[i] += dt * x_dot[i]; }
-//! }
-//! assert!(x.iter().chain(&s).all(|v| v.is_finite()));
+//! let s = pack(&s_full);
+//! let s_dot = riccati_rhs(&p, &x, &s);          // eq. 21
+//! let u = control(&p, &x, &x, &s);              // eq. 33 at zero error: u = G
+//! assert!(s_dot.iter().chain(&u).all(|v| v.is_finite()));
 //! ```
+//!
+//! The controller that calls these once per control tick, with a stable
+//! Riccati update and reference feedforward, is the `riccati-runtime` crate.
 
 pub mod arm;
 #[rustfmt::skip]

@@ -132,14 +132,14 @@ fn mdot_minus_2c_is_skew_symmetric() {
 }
 
 #[test]
-fn readme_example_is_the_generated_crate_doctest() {
+fn readme_example_is_the_runtime_crate_doctest() {
     let root = xtask::workspace_root();
     let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
-    let at = readme.find("From your own code").unwrap();
+    let at = readme.find("## The controller: `riccati-runtime`").unwrap();
     let block = &readme[at..];
     let block = &block[block.find("```rust\n").unwrap() + 8..];
     let block = &block[..block.find("```\n").unwrap()];
-    let lib = std::fs::read_to_string(root.join("generated/src/lib.rs")).unwrap();
+    let lib = std::fs::read_to_string(root.join("riccati-runtime/src/lib.rs")).unwrap();
     let doc: String = lib
         .lines()
         .filter_map(|l| l.strip_prefix("//!"))
@@ -147,7 +147,7 @@ fn readme_example_is_the_generated_crate_doctest() {
         .collect();
     assert!(
         doc.contains(block),
-        "README example and generated/src/lib.rs doctest differ"
+        "README example and riccati-runtime/src/lib.rs doctest differ"
     );
 }
 
