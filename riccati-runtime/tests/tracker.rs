@@ -2,6 +2,9 @@
 //! solutions (committed in simulate/tests/data by tests/scipy/care_reference.py),
 //! and every `TrackerError` path with the tracker left unchanged.
 
+// Index loops over small matrices read like the equations they implement.
+#![allow(clippy::needless_range_loop)]
+
 use generated::cylindrical;
 use riccati_runtime::{Arm, Mode, Options, Reference, Tracker, TrackerError};
 

@@ -44,7 +44,10 @@ pub fn register_font() -> Result<PathBuf, String> {
 /// every figure, so a controller keeps its colour and line throughout. Later
 /// runs are drawn thinner and dashed, so a curve lying on an earlier one
 /// (`flow` under `sdre`) stays visible.
-const STYLES: [(RGBColor, u32, Option<(u32, u32)>); 13] = [
+/// (colour, width, dash (on, off) or solid).
+type LineStyle = (RGBColor, u32, Option<(u32, u32)>);
+
+const STYLES: [LineStyle; 13] = [
     (RGBColor(0, 0, 0), 1, Some((6, 4))),
     (RGBColor(214, 39, 40), 3, None),
     (RGBColor(255, 127, 14), 3, None),

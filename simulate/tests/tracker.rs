@@ -3,6 +3,9 @@
 //! 1 kHz, the discrete mode at 100 Hz, and the tracker's SDRE torque against
 //! simulate's nalgebra SDRE controller.
 
+// Index loops over small matrices read like the equations they implement.
+#![allow(clippy::needless_range_loop)]
+
 use generated::registry::ARMS;
 use simulate::controllers::Controller;
 use simulate::sampled::*;

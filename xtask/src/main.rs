@@ -60,13 +60,13 @@ fn run(args: &[String]) -> Result<(), TaskError> {
                 }
             }
             let generated = match (model, out) {
-                (None, None) => generate_workspace(check)?,
-                (Some(m), Some(o)) => generate_model_file(&m, &o, check, libm)?,
                 (None, None) if libm.is_some() => {
                     return Err(TaskError::BadInput(
                         "--math applies with --model FILE --out DIR (the workspace's models set `math:` in their blocks)".into(),
                     ))
                 }
+                (None, None) => generate_workspace(check)?,
+                (Some(m), Some(o)) => generate_model_file(&m, &o, check, libm)?,
                 _ => {
                     return Err(TaskError::Other(format!(
                         "--model and --out go together\n{USAGE}"
