@@ -394,6 +394,33 @@ pub fn bench() -> Result<(), TaskError> {
             let _ = writeln!(md, "- {m}");
         }
     }
+    // Cost per control tick of the fixed-rate tracker, same machine and run.
+    let tick = crate::cargo_command()
+        .args([
+            "run",
+            "--quiet",
+            "--release",
+            "-p",
+            "riccati-runtime",
+            "--example",
+            "tick_bench",
+        ])
+        .output()
+        .map_err(|e| TaskError::Other(format!("tick_bench: {e}")))?;
+    if !tick.status.success() {
+        return Err(TaskError::Other(format!(
+            "tick_bench failed:\n{}",
+            String::from_utf8_lossy(&tick.stderr)
+        )));
+    }
+    let _ = writeln!(
+        md,
+        "\n## Cost per control tick (`riccati_runtime::Tracker::step`)\n\n\
+         Best of 5 batches, ns per call, each tick at a state moving along a smooth path (dt = 1 ms), \
+         beside the arm's `riccati_rhs`; the last column is the flops of one dense solve of the \
+         n(2n+1) packed Lyapunov unknowns, for scale.\n"
+    );
+    md.push_str(&String::from_utf8_lossy(&tick.stdout));
     io(fs::write(dir.join("report.md"), &md), &dir)?;
     io(fs::write(dir.join("results.jsonl"), &results), &dir)?;
     print!("{md}");
