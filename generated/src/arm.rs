@@ -12,6 +12,10 @@ pub enum Function {
     CoriolisMatrix,
     /// `gravity`
     Gravity,
+    /// `coriolis_times` (v from [`Inputs::u`])
+    CoriolisTimes,
+    /// `mass_times` (v from [`Inputs::u`])
+    MassTimes,
     /// A of `state_matrices`
     StateMatrixA,
     /// B of `state_matrices`
@@ -36,10 +40,12 @@ pub enum Function {
 
 impl Function {
     /// Every function.
-    pub const ALL: [Function; 13] = [
+    pub const ALL: [Function; 15] = [
         Function::MassMatrix,
         Function::CoriolisMatrix,
         Function::Gravity,
+        Function::CoriolisTimes,
+        Function::MassTimes,
         Function::StateMatrixA,
         Function::StateMatrixB,
         Function::Dynamics,
@@ -70,6 +76,8 @@ impl Function {
             Function::MassMatrix => "mass_matrix",
             Function::CoriolisMatrix => "coriolis_matrix",
             Function::Gravity => "gravity",
+            Function::CoriolisTimes => "coriolis_times",
+            Function::MassTimes => "mass_times",
             Function::StateMatrixA => "state_matrices.A",
             Function::StateMatrixB => "state_matrices.B",
             Function::Dynamics => "dynamics",
@@ -92,7 +100,7 @@ pub struct Inputs<'a> {
     pub x: &'a [f64],
     /// reference state
     pub x_ref: &'a [f64],
-    /// input u
+    /// input u (also the vector v of `coriolis_times` and `mass_times`)
     pub u: &'a [f64],
     /// packed S
     pub s: &'a [f64],
@@ -125,6 +133,8 @@ pub struct ArmInfo {
     pub eval_default: fn(Function, &Inputs<'_>) -> Option<Vec<f64>>,
     /// The default Q and R as dense row-major matrices.
     pub weights_default: fn() -> (Vec<f64>, Vec<f64>),
+    /// The module's generated `weight_matrices` of the default parameters, row-major.
+    pub weight_matrices: fn() -> (Vec<f64>, Vec<f64>),
     /// Whether the module has the Jacobian functions (`jacobians: true`).
     pub jacobians: bool,
 }
@@ -208,6 +218,8 @@ macro_rules! impl_arm {
                     Function::MassMatrix => flatten(&m::mass_matrix(p, q)),
                     Function::CoriolisMatrix => flatten(&m::coriolis_matrix(p, q, dq)),
                     Function::Gravity => m::gravity(p, q).to_vec(),
+                    Function::CoriolisTimes => m::coriolis_times(p, q, dq, u()?).to_vec(),
+                    Function::MassTimes => m::mass_times(p, q, u()?).to_vec(),
                     Function::StateMatrixA => flatten(&m::state_matrices(p, x).0),
                     Function::StateMatrixB => flatten(&m::state_matrices(p, x).1),
                     Function::Dynamics => m::dynamics(p, x, u()?).to_vec(),

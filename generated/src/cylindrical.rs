@@ -60,6 +60,23 @@ pub fn coriolis_matrix(
 pub fn gravity(p: &Params, _q: &[f64; DOF]) -> [f64; DOF] {
     [0.0, 0.0, -p.m3 * p.g]
 }
+/// C(q, q̇)·v, the product of `coriolis_matrix` with a vector (C q̇_d of a tracker's feedforward), without forming C.
+pub fn coriolis_times(
+    p: &Params,
+    q: &[f64; DOF],
+    dq: &[f64; DOF],
+    v: &[f64; DOF],
+) -> [f64; DOF] {
+    let q2 = q[1];
+    let dq1 = dq[0];
+    let dq2 = dq[1];
+    [q2 * dq2 * p.m23 * v[0] + q2 * dq1 * p.m23 * v[1], -q2 * dq1 * p.m23 * v[0], 0.0]
+}
+/// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
+pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
+    let q2 = q[1];
+    [(p.j13 + q2 * q2 * p.m23) * v[0], p.m23 * v[1], p.m3 * v[2]]
+}
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
 pub fn state_matrices(
     p: &Params,
@@ -917,6 +934,20 @@ pub fn control_jacobian(
             -s66 / (p.m3 * p.r_weight[2]),
         ],
     ]
+}
+/// Q and R of the parameters as full symmetric matrices (a full weight's upper triangle mirrored).
+pub fn weight_matrices(p: &Params) -> ([[f64; STATE]; STATE], [[f64; DOF]; DOF]) {
+    (
+        [
+            [p.q_weight[0], 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, p.q_weight[1], 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, p.q_weight[2], 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, p.q_weight[3], 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, p.q_weight[4], 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[5]],
+        ],
+        [[p.r_weight[0], 0.0, 0.0], [0.0, p.r_weight[1], 0.0], [0.0, 0.0, p.r_weight[2]]],
+    )
 }
 /// Packs a symmetric matrix as its row-major upper triangle (S11, S12, …, the order of eq. 32).
 pub fn pack(s: &[[f64; STATE]; STATE]) -> [f64; RICCATI] {

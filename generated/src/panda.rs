@@ -2589,6 +2589,2182 @@ pub fn gravity(p: &Params, q: &[f64; DOF]) -> [f64; DOF] {
                     + p.g * p.m7 * t4 * t9 * t16),
     ]
 }
+/// C(q, q̇)·v, the product of `coriolis_matrix` with a vector (C q̇_d of a tracker's feedforward), without forming C.
+pub fn coriolis_times(
+    p: &Params,
+    q: &[f64; DOF],
+    dq: &[f64; DOF],
+    v: &[f64; DOF],
+) -> [f64; DOF] {
+    let q2 = q[1];
+    let q3 = q[2];
+    let q4 = q[3];
+    let q5 = q[4];
+    let q6 = q[5];
+    let q7 = q[6];
+    let dq1 = dq[0];
+    let dq2 = dq[1];
+    let dq3 = dq[2];
+    let dq4 = dq[3];
+    let dq5 = dq[4];
+    let dq6 = dq[5];
+    let dq7 = dq[6];
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = q7.cos();
+    let t11 = q7.sin();
+    let t12 = p.o7x * t9;
+    let t13 = p.c3y * p.c3y;
+    let t14 = p.c3x * p.c3x;
+    let t15 = p.o3y * t5;
+    let t16 = p.o4x * t4;
+    let t17 = t16 - t15;
+    let t18 = p.o3y * t4;
+    let t19 = p.o4x * t5;
+    let t20 = -t18 - t19;
+    let t21 = p.c4y * p.c4y;
+    let t22 = p.c4x * p.c4x;
+    let t23 = p.c5x * t6;
+    let t24 = p.c5y * p.c5y;
+    let t25 = p.c5x * p.c5x;
+    let t26 = p.o5x * t6 * t8;
+    let t27 = p.o5y * t9;
+    let t28 = p.o5x * t6 * t9;
+    let t29 = p.o5y * t8;
+    let t30 = p.c6y * p.c6y;
+    let t31 = p.c6x * p.c6x;
+    let t32 = p.o7x * t10;
+    let t33 = p.c7x * t10;
+    let t34 = p.c7y * t11;
+    let t35 = p.c7y * p.c7y;
+    let t36 = p.c7x * p.c7x;
+    let t37 = p.o7x * p.m7 * p.c7y * t11;
+    let t38 = p.c7z * p.c7z;
+    let t39 = p.i7zz + p.m7 * (t35 + t36);
+    let t40 = p.m6 * p.c6x * p.c6y;
+    let t41 = p.m5 * (t25 - t24);
+    let t42 = p.c6z * p.c6z;
+    let t43 = p.m6 * (t31 - t42);
+    let t44 = p.m7 * p.c7y * (-p.c7x - t32);
+    let t45 = p.m6 * p.c6x * p.c6z;
+    let t46 = p.c7x * t11;
+    let t47 = p.c7y * t10;
+    let t48 = -t46 - t47;
+    let t49 = p.m6 * p.c6y * p.c6z;
+    let t50 = p.m5 * p.c5x * p.c5y;
+    let t51 = t50 - p.i5xy;
+    let t52 = p.m5 * p.c5y;
+    let t53 = p.m6 * p.c6z;
+    let t54 = p.m7 * t48 + t52 - t53;
+    let t55 = p.o5x * t54;
+    let t56 = p.o5x * (-p.o5x - 2.0 * t23);
+    let t57 = p.o5y * (p.o5y + 2.0 * p.c5z);
+    let t58 = p.c5z * p.c5z;
+    let t59 = p.m6 * p.c6y;
+    let t60 = p.m7 * p.c7z;
+    let t61 = t59 - t60;
+    let t62 = p.o5y * t61;
+    let t63 = p.m6 * p.c6x;
+    let t64 = p.m7 * (t34 - p.o7x - t33) - t63;
+    let t65 = p.o5x * t64;
+    let t66 = t46 + t47;
+    let t67 = p.o5y * t54;
+    let t68 = p.m5 * p.c5y * p.c5z;
+    let t69 = -p.m5 - p.m6 - p.m7;
+    let t70 = p.o5y * t69;
+    let t71 = t60 - t59;
+    let t72 = p.m5 * p.c5z;
+    let t73 = p.m4 * p.c4x * p.c4y;
+    let t74 = p.m4 * p.c4y;
+    let t75 = p.m5 * (t24 - t25);
+    let t76 = p.m6 * (t42 - t31);
+    let t77 = p.m7 * p.c7y * (p.c7x + t32);
+    let t78 = p.i5xy - t50;
+    let t79 = t53 - t52 + p.m7 * t66;
+    let t80 = p.o4x * t4 * t79;
+    let t81 = p.o5x * t79;
+    let t82 = p.m4 * p.c4x;
+    let t83 = p.c4z * p.c4z;
+    let t84 = p.o5y * t79;
+    let t85 = p.o5x * t4 * t54;
+    let t86 = p.m4 * p.c4x * p.c4z;
+    let t87 = p.m3 * p.c3x * p.c3y;
+    let t88 = p.o5y * (-p.o5y - 2.0 * p.c5z);
+    let t89 = p.o5y * t71;
+    let t90 = t63 + p.m7 * (p.o7x + t33 - t34);
+    let t91 = p.o5x * t90;
+    let t92 = p.m5 + p.m6 + p.m7;
+    let t93 = p.o5y * t92;
+    let t94 = p.o4x * t4 * t54;
+    let t95 = p.o5x * p.o5x;
+    let t96 = p.o5y * p.o5y;
+    let t97 = p.o3y * p.o3y;
+    let t98 = p.o4x * p.o4x;
+    let t99 = p.o3y * t4 * t61;
+    let t100 = p.o5x * t5 * t79;
+    let t101 = p.o3y * (p.m3 * p.c3y - p.m4 * p.c4z);
+    let t102 = p.m4 * p.c4y * p.c4z;
+    let t103 = t102 - p.i4yz;
+    let t104 = t4 * t103;
+    let t105 = p.m3 * p.c3y * p.c3z;
+    let t106 = p.o7x * (p.o7x + 2.0 * t33 - 2.0 * t34);
+    let t107 = p.o5x * t4 * t79;
+    let t108 = p.o3y * t4 * t71;
+    let t109 = p.o5x * t61;
+    let t110 = p.o3y * t71;
+    let t111 = p.o5x * t71;
+    let t112 = p.o4x * t71;
+    let t113 = p.o5x * t6 * t79;
+    let t114 = t18 - p.o5y + t19;
+    let t115 = p.i4yz - t102;
+    let t116 = t5 * t115;
+    let t117 = p.o5x * t5 * t54;
+    let t118 = t4 * t115;
+    let t119 = p.o5x * t6 * t71;
+    let t120 = p.o5x - t15 + t16;
+    let t121 = t5 * t103;
+    let t122 = p.o5x * t6 * t61;
+    let t123 = t34 - t33;
+    let t124 = p.i7yy - p.i7xx + p.m7 * (t36 - t35);
+    let t125 = t11 * t124;
+    let t126 = p.m7 * p.c7x * p.c7y;
+    let t127 = t126 - p.i7xy;
+    let t128 = t10 * t127;
+    let t129 = p.o7x * p.m7 * p.c7y;
+    let t130 = t125 + 2.0 * t128 + 2.0 * t129;
+    let t131 = t11 * t130;
+    let t132 = p.o7x * (-p.o7x - 2.0 * t33);
+    let t133 = p.i6xx - p.i6yy + p.i7xx - p.i7zz + p.m6 * (t30 - t31) + t131
+        + p.m7 * (t38 - t36 + t132);
+    let t134 = t9 * t133;
+    let t135 = p.m7 * p.c7x * p.c7z;
+    let t136 = t135 - p.i7xz;
+    let t137 = t10 * t136;
+    let t138 = p.m7 * p.c7y * p.c7z;
+    let t139 = p.i7yz - t138;
+    let t140 = t11 * t139;
+    let t141 = p.o7x * p.m7 * p.c7z;
+    let t142 = p.i6xy - t40 + t137 + t140 + t141;
+    let t143 = t8 * t142;
+    let t144 = t134 + 2.0 * t143;
+    let t145 = p.i7xx - p.i7yy + p.m7 * (t35 - t36);
+    let t146 = t11 * t145;
+    let t147 = p.i7xy - t126;
+    let t148 = t10 * t147;
+    let t149 = t146 - t129 + 2.0 * t148;
+    let t150 = t11 * t149;
+    let t151 = p.o7x * (p.o7x + 2.0 * t33);
+    let t152 = p.m7 * (t36 - t35 + t151);
+    let t153 = p.i5yy - p.i5xx - p.i6xx + p.i6zz - p.i7xx + p.i7yy + t41 + t43
+        + 2.0 * t150 + t152;
+    let t154 = p.i5yy - p.i5xx - p.i6xx + p.i6zz - p.i7xx + p.i7yy + t41 + t43
+        + t9 * t144 + 2.0 * t150 + t152;
+    let t155 = t7 * t154;
+    let t156 = t10 * t145;
+    let t157 = t11 * t127;
+    let t158 = p.o7x * p.m7 * p.c7x;
+    let t159 = t156 + 2.0 * t157 - t158;
+    let t160 = p.i6xz + p.i7xy + t44 - t45 + t11 * t159;
+    let t161 = t8 * t160;
+    let t162 = t10 * t139;
+    let t163 = p.i7xz - t135;
+    let t164 = t11 * t163;
+    let t165 = t49 - p.i6yz + t162 + t164;
+    let t166 = t9 * t165;
+    let t167 = t50 - p.i5xy + t161 + t166;
+    let t168 = t6 * t167;
+    let t169 = 2.0 * t55 + t155 + 2.0 * t168;
+    let t170 = t146 - 2.0 * t129 + 2.0 * t148;
+    let t171 = p.i6yy - p.i6xx - p.i7xx + p.i7zz + p.m6 * (t31 - t30) + t11 * t170
+        + p.m7 * (t36 - t38 + t151);
+    let t172 = t9 * t171;
+    let t173 = t10 * t163;
+    let t174 = t138 - p.i7yz;
+    let t175 = t11 * t174;
+    let t176 = t40 - p.i6xy - t141 + t173 + t175;
+    let t177 = t8 * t176;
+    let t178 = p.o5y * t90;
+    let t179 = t122 + t172 + 2.0 * t177 + t178;
+    let t180 = t125 + 2.0 * t128 + 2.0 * p.m7 * p.c7y * (p.o7x + t26);
+    let t181 = t11 * t180;
+    let t182 = p.m7 * (-p.o7x - t33) - t63;
+    let t183 = p.o5x * t6 * t182;
+    let t184 = t62 + t183;
+    let t185 = t8 * t184;
+    let t186 = p.i4xx - p.i4yy + p.i5xx - p.i5zz + p.i6xx - p.i6yy + p.i7xx - p.i7zz
+        + p.m5 * (t56 - t25 + t57 + t58) + p.m4 * (t21 - t22) + t7 * t169
+        + 2.0 * t9 * t179 + t181 + 2.0 * t185 + p.m7 * (t38 - t36 - t95 + t96 + t132)
+        + p.m6 * (t30 - t31 - t95 + t96);
+    let t187 = t5 * t186;
+    let t188 = t8 * t133;
+    let t189 = t9 * t176;
+    let t190 = t62 + t188 + 2.0 * t189;
+    let t191 = t6 * t190;
+    let t192 = t7 * t160;
+    let t193 = t65 + t191 + t192;
+    let t194 = p.o5y * t64;
+    let t195 = p.o5y * t8 * t64;
+    let t196 = p.m5 * p.c5x * (-p.o5y - p.c5z);
+    let t197 = p.i5xz + p.i6xy - t40 + t137 + t140 + t141 + t195 + t196;
+    let t198 = t6 * t197;
+    let t199 = t10 * t174;
+    let t200 = t11 * t136;
+    let t201 = p.i6yz - t49 + t199 + t200;
+    let t202 = t8 * t201;
+    let t203 = t67 - p.i5yz + t68 + t202;
+    let t204 = t7 * t203;
+    let t205 = p.o5x * t8 * t71;
+    let t206 = p.o5x * (t70 - t72);
+    let t207 = p.i4xy - t73 + t9 * t193 + t198 + t204 + t205 + t206;
+    let t208 = t4 * t207;
+    let t209 = p.o4x * t9 * t64;
+    let t210 = p.o4x * t8 * t71;
+    let t211 = t70 - t72 - t74;
+    let t212 = p.o4x * t211;
+    let t213 = t187 + 2.0 * t208 + 2.0 * t209 + 2.0 * t210 + 2.0 * t212;
+    let t214 = t172 + 2.0 * t177;
+    let t215 = t125 + 2.0 * t128 + t129;
+    let t216 = t11 * t215;
+    let t217 = p.m7 * (t35 - t36 + t132);
+    let t218 = p.i5xx - p.i5yy + p.i6xx - p.i6zz + p.i7xx - p.i7yy + t75 + t76
+        + 2.0 * t216 + t217;
+    let t219 = p.i5xx - p.i5yy + p.i6xx - p.i6zz + p.i7xx - p.i7yy + t75 + t76
+        + t9 * t214 + 2.0 * t216 + t217;
+    let t220 = t7 * t219;
+    let t221 = t10 * t124;
+    let t222 = t11 * t147;
+    let t223 = t158 + t221 + 2.0 * t222;
+    let t224 = t45 - p.i6xz - p.i7xy + t77 + t11 * t223;
+    let t225 = t8 * t224;
+    let t226 = t9 * t201;
+    let t227 = p.i5xy - t50 + t225 + t226;
+    let t228 = t6 * t227;
+    let t229 = t80 + t81 + t220 + 2.0 * t228;
+    let t230 = p.o4x * t4 * t71;
+    let t231 = t111 + t230;
+    let t232 = t134 + 2.0 * t143 + 2.0 * t6 * t231;
+    let t233 = t9 * t232;
+    let t234 = p.o4x * t4 * t90;
+    let t235 = t91 + t234;
+    let t236 = t8 * t235 + p.m5 * p.c5x * (p.o5x + t16);
+    let t237 = p.o5x * t92;
+    let t238 = t82 + t237;
+    let t239 = p.o4x * t238;
+    let t240 = p.i3yy - p.i3xx - p.i4xx + p.i4zz - p.i5xx + p.i5yy - p.i6xx + p.i6zz
+        - p.i7xx + p.i7yy + p.m3 * (t14 - t13) + 2.0 * t150 + t5 * t213 + 2.0 * t7 * t229
+        + t233 + 2.0 * t6 * t236 + 2.0 * p.o4x * t4 * t238
+        + p.m7 * (t36 - t35 + t95 + t98 + t151) + p.m5 * (t25 - t24 + t95 + t98)
+        + p.m6 * (t31 - t42 + t95 + t98) + p.m4 * (t22 - t83 + t98);
+    let t241 = t3 * t240;
+    let t242 = t6 * t154;
+    let t243 = t7 * t227;
+    let t244 = p.o5x * t8 * t90;
+    let t245 = p.o5x * t9 * t71;
+    let t246 = p.o5x * p.m5 * p.c5x;
+    let t247 = t242 + 2.0 * t243 + t244 + t245 + t246;
+    let t248 = t4 * t247;
+    let t249 = p.i5xz + p.i6xy - t40 + t137 + t140 + t141 + t195 + t196 + t9 * t190;
+    let t250 = t5 * t249;
+    let t251 = p.o4x * t8 * t90;
+    let t252 = p.o4x * t9 * t71;
+    let t253 = p.o4x * p.m5 * p.c5x;
+    let t254 = t251 + t252 + t253;
+    let t255 = t248 + t250 + t251 + t252 + t253;
+    let t256 = t9 * t224;
+    let t257 = t8 * t165;
+    let t258 = p.i5yz - t68 + t84 + t257;
+    let t259 = p.i5yz - t68 + t84 + t256 + t257;
+    let t260 = t5 * t259;
+    let t261 = p.o4x * t54 + t85 + t260;
+    let t262 = p.i4xz - p.i5xy + t50 - t86 + t161 + t166;
+    let t263 = t4 * t262;
+    let t264 = p.o4x * p.m4 * p.c4z;
+    let t265 = t87 - p.i3xy + t121 + t7 * t255 + t6 * t261 + t263 - t264;
+    let t266 = t241 + 2.0 * t2 * t265;
+    let t267 = 2.0 * t81 + t220 + 2.0 * t228;
+    let t268 = t119 + t134 + 2.0 * t143 + t194;
+    let t269 = t146 + 2.0 * t148 + 2.0 * p.m7 * p.c7y * (-p.o7x - t26);
+    let t270 = t63 + p.m7 * (p.o7x + t33);
+    let t271 = p.o5x * t6 * t270;
+    let t272 = t89 + t271;
+    let t273 = p.i4yy - p.i4xx - p.i5xx + p.i5zz - p.i6xx + p.i6yy - p.i7xx + p.i7zz
+        + p.m5 * (t25 - t58 + p.o5x * (p.o5x + 2.0 * t23) + t88) + p.m4 * (t22 - t21)
+        + t7 * t267 + 2.0 * t9 * t268 + t11 * t269 + 2.0 * t8 * t272
+        + p.m7 * (t36 - t38 + t95 - t96 + t151) + p.m6 * (t31 - t30 + t95 - t96);
+    let t274 = t5 * t273;
+    let t275 = t8 * t171;
+    let t276 = t9 * t142;
+    let t277 = t89 + t275 + 2.0 * t276;
+    let t278 = t6 * t277;
+    let t279 = t7 * t224;
+    let t280 = t91 + t278 + t279;
+    let t281 = p.o5y * t8 * t90;
+    let t282 = p.m5 * p.c5x * (p.o5y + p.c5z);
+    let t283 = t40 - p.i5xz - p.i6xy - t141 + t173 + t175 + t281 + t282;
+    let t284 = t6 * t283;
+    let t285 = t7 * t258;
+    let t286 = p.o5x * t8 * t61;
+    let t287 = p.o5x * (t72 + t93);
+    let t288 = t73 - p.i4xy + t9 * t280 + t284 + t285 + t286 + t287;
+    let t289 = t4 * t288;
+    let t290 = p.o3y * t8 * t64;
+    let t291 = p.o3y * t9 * t61;
+    let t292 = p.o3y * p.m5 * p.c5x;
+    let t293 = t290 + t291 - t292;
+    let t294 = t6 * t293;
+    let t295 = p.o3y * t7 * t54;
+    let t296 = p.o4x * t9 * t90;
+    let t297 = p.o4x * t8 * t61;
+    let t298 = t72 + t74 + t93;
+    let t299 = p.o4x * t298;
+    let t300 = p.o5x * t69;
+    let t301 = t300 - t82;
+    let t302 = p.o3y * t301;
+    let t303 = t274 + 2.0 * t289 + t294 + t295 + t296 + t297 + t299 + t302;
+    let t304 = 2.0 * t55 + 2.0 * t94 + t155 + 2.0 * t168;
+    let t305 = p.o3y * t64 + p.o4x * t6 * t61;
+    let t306 = t122 + t172 + 2.0 * t177 + t178 + t4 * t305;
+    let t307 = t110 + p.o4x * t6 * t64;
+    let t308 = p.o3y * t211;
+    let t309 = p.m5 * p.c5x * t6;
+    let t310 = t300 - t82 - t309;
+    let t311 = t8 * t307 + t308 + p.o4x * t310;
+    let t312 = p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
+        + p.i6xx - p.i6yy + p.i7xx - p.i7zz
+        + p.m3 * (p.o3y * (p.o3y - 2.0 * p.c3z) - t14 + p.c3z * p.c3z)
+        + p.m2 * (p.c2y * p.c2y - p.c2x * p.c2x) + t181 + 2.0 * t185 + t3 * t266
+        + 2.0 * t5 * t303 + t7 * t304 + 2.0 * t9 * t306 + 2.0 * t4 * t311
+        + p.m5 * (t56 - t25 + t57 + t58 + t97 - t98)
+        + p.m7 * (t38 - t36 - t95 + t96 + t97 - t98 + t132)
+        + p.m6 * (t30 - t31 - t95 + t96 + t97 - t98) + p.m4 * (t21 - t22 + t97 - t98);
+    let t313 = t4 * t273;
+    let t314 = t5 * t207;
+    let t315 = t6 * t254;
+    let t316 = p.o4x * t7 * t79;
+    let t317 = p.o3y * t9 * t90;
+    let t318 = p.o3y * t8 * t61;
+    let t319 = p.o3y * t298;
+    let t320 = t239 + t313 + 2.0 * t314 + t315 + t316 + t317 + t318 + t319;
+    let t321 = t89 + t99 + t275 + 2.0 * t276;
+    let t322 = t91 + t234 + t279 + t6 * t321;
+    let t323 = t9 * t322;
+    let t324 = p.o4x * t61 + p.o3y * t6 * t64;
+    let t325 = t295 + t299 + t8 * t324 + p.o3y * t310;
+    let t326 = t4 * t325;
+    let t327 = p.m3 * p.c3x;
+    let t328 = p.o3y * (p.o4x * (-p.m4 - p.m5 - p.m6 - p.m7) - t327);
+    let t329 = p.m3 * p.c3x * p.c3z;
+    let t330 = t73 - p.i3xz - p.i4xy + t284 + t285 + t286 + t287 + t323 + t326 + t328
+        + t329;
+    let t331 = t73 - p.i3xz - p.i4xy + t284 + t285 + t286 + t287 + t5 * t320 + t323
+        + t326 + t328 + t329;
+    let t332 = t6 * t219;
+    let t333 = t7 * t167;
+    let t334 = p.o5x * t8 * t64;
+    let t335 = p.o5x * t9 * t61;
+    let t336 = t332 - t246 + 2.0 * t333 + t334 + t335;
+    let t337 = t5 * t336;
+    let t338 = t4 * t249;
+    let t339 = p.o3y * t8 * t90;
+    let t340 = p.o3y * t9 * t71;
+    let t341 = t292 + t339 + t340;
+    let t342 = t292 + t337 + t338 + t339 + t340;
+    let t343 = t4 * t259;
+    let t344 = p.o3y * t54 + t100 + t343;
+    let t345 = p.i5xy - p.i4xz - t50 + t86 + t225 + t226;
+    let t346 = t5 * t345;
+    let t347 = p.i3yz + t101 + t104 - t105 + t346;
+    let t348 = p.i3yz + t101 + t104 - t105 + t7 * t342 + t6 * t344 + t346;
+    let t349 = t3 * t348;
+    let t350 = p.i2xy - p.m2 * p.c2x * p.c2y + t2 * t331 + t349;
+    let t351 = t251 + t253;
+    let t352 = t6 * t351;
+    let t353 = t239 + t316 + t352;
+    let t354 = t244 + t246;
+    let t355 = t6 * t354;
+    let t356 = p.o5x * t7 * t79;
+    let t357 = t2 * t240;
+    let t358 = t4 * t336;
+    let t359 = t40 - p.i5xz - p.i6xy - t141 + t173 + t175 + t281 + t282 + t9 * t277;
+    let t360 = t5 * t359;
+    let t361 = p.o4x * t8 * t64;
+    let t362 = p.o4x * t9 * t61;
+    let t363 = t361 - t253 + t362;
+    let t364 = t358 - t253 + t360 + t361 + t362;
+    let t365 = t9 * t160;
+    let t366 = t67 - p.i5yz + t68 + t202 + t365;
+    let t367 = t5 * t366;
+    let t368 = p.o4x * t79 + t107 + t367;
+    let t369 = t4 * t345;
+    let t370 = p.i3xy - t87 + t116 + t264 + t7 * t364 + t6 * t368 + t369;
+    let t371 = t3 * t370;
+    let t372 = t357 + 2.0 * t371;
+    let t373 = t4 * t186;
+    let t374 = t5 * t288;
+    let t375 = t6 * t363;
+    let t376 = p.o3y * t9 * t64;
+    let t377 = p.o3y * t8 * t71;
+    let t378 = p.o4x * t301;
+    let t379 = t308 + t373 + 2.0 * t374 + t375 + p.o4x * t7 * t54 + t376 + t377 + t378;
+    let t380 = t62 + t108 + t188 + 2.0 * t189;
+    let t381 = p.o4x * t4 * t64;
+    let t382 = t65 + t381;
+    let t383 = t65 + t192 + t6 * t380 + t381;
+    let t384 = t112 + p.o3y * t6 * t90;
+    let t385 = p.o3y * t7 * t79;
+    let t386 = t212 + t8 * t384 + t385 + p.o3y * (t82 + t237 + t309);
+    let t387 = p.i3xz + p.i4xy - t73 + t198 + t204 + t205 + t206 - t329 + t5 * t379
+        + t9 * t383 + t4 * t386 + p.o3y * (t327 + p.o4x * (p.m4 + p.m5 + p.m6 + p.m7));
+    let t388 = t7 * t165;
+    let t389 = t109 + t6 * t214 + 2.0 * t388;
+    let t390 = t4 * t190;
+    let t391 = t110 + t5 * t389 + t390;
+    let t392 = t111 + t6 * t144 + 2.0 * t7 * t201;
+    let t393 = t5 * t190;
+    let t394 = t112 + t4 * t392 + t393;
+    let t395 = t0 * t2 * t391 + t1 * t394;
+    let t396 = t65 + 2.0 * t192;
+    let t397 = t6 * t218 - t246 + t8 * t396 + 2.0 * t7 * t51;
+    let t398 = t4 * t197;
+    let t399 = t292 + t339;
+    let t400 = t292 + t339 + t5 * t397 + t398;
+    let t401 = t91 + 2.0 * t279;
+    let t402 = t246 + t6 * t153 + t8 * t401 + 2.0 * t7 * t78;
+    let t403 = t5 * t197;
+    let t404 = t251 + t253 + t4 * t402 + t403;
+    let t405 = p.i5xy - p.i4xz - t50 + t86 + t113 + t225 + t226 + t7 * t336;
+    let t406 = t2 * t320 + t3 * t405;
+    let t407 = t102 - p.i4yz + t7 * t249 + t6 * t259;
+    let t408 = p.o3y * t6 * t54;
+    let t409 = p.i3yz + t101 - t105 + t4 * t407 + t7 * t341 + t408;
+    let t410 = t358 + t360;
+    let t411 = 2.0 * t55 + t94 + t155 + 2.0 * t168 + p.o3y * t5 * t79;
+    let t412 = t3 * t411;
+    let t413 = t2 * t410 + t412;
+    let t414 = t317 + t318 + t319 + t375 + t378;
+    let t415 = t6 * t341;
+    let t416 = t296 + t297 + t299 + t415 + p.o3y * t238;
+    let t417 = t125 + 2.0 * t128 + 2.0 * p.m7 * p.c7y * (p.o7x + t26 + t27);
+    let t418 = t335 - t246 + p.o5x * t8 * t182;
+    let t419 = p.o5y * t9 * t182;
+    let t420 = p.o5y * t8 * t71;
+    let t421 = t4 * t414 - p.i4zz - p.i5yy - p.i6zz - p.i7yy + t5 * t416 + t11 * t417
+        + 2.0 * t6 * t418 + 2.0 * t419 + 2.0 * t420
+        + p.m7 * (t132 - t36 - t38 - t95 - t96) + p.m5 * (t88 - t25 - t58 - t95)
+        + p.m6 * (-t30 - t31 - t95 - t96) + p.m4 * (-t21 - t22);
+    let t422 = t3 * t421;
+    let t423 = t107 + t367;
+    let t424 = t116 + t369 + t6 * t423;
+    let t425 = t5 * t247;
+    let t426 = t4 * t359;
+    let t427 = t425 + t426;
+    let t428 = t4 * t366;
+    let t429 = t117 + t428;
+    let t430 = t5 * t262;
+    let t431 = t278 + t279;
+    let t432 = t119 + t134 + 2.0 * t143;
+    let t433 = t5 * t432;
+    let t434 = p.o3y * t6 * t61 + t4 * t431 + t433;
+    let t435 = t284 + t285;
+    let t436 = p.i5zz + p.i6yy + p.i7zz + p.m5 * (t24 + t25) + p.m6 * (t31 + t42)
+        + p.m7 * (t35 + t36 + t106) + t355 + t356;
+    let t437 = t5 * t436;
+    let t438 = t290 - t292;
+    let t439 = t295 + t9 * t434 + t4 * t435 + t437 + t6 * t438;
+    let t440 = t62 + t108 + t188 + 2.0 * t189 + p.o4x * t5 * t71;
+    let t441 = p.o3y * t4 * t90;
+    let t442 = p.o4x * t5 * t90;
+    let t443 = t194 + t441 + t442;
+    let t444 = t8 * t443;
+    let t445 = p.i5xz + p.i6xy - t40 + p.m5 * p.c5x * (t18 - p.o5y - p.c5z + t19) + t137
+        + t140 + t141 + t9 * t440 + t444;
+    let t446 = p.o3y * t4 * t54;
+    let t447 = p.o4x * t5 * t54;
+    let t448 = p.i5yz - t68 + t84 + t256 + t257 + t446 + t447;
+    let t449 = t7 * t445 + t6 * t448;
+    let t450 = t3 * t449;
+    let t451 = t191 + t192;
+    let t452 = t5 * t451;
+    let t453 = t4 * t432;
+    let t454 = p.o4x * t6 * t71 + t452 + t453;
+    let t455 = t198 + t204;
+    let t456 = t5 * t455;
+    let t457 = t4 * t436;
+    let t458 = t125 + 2.0 * t128 + p.m7 * p.c7y * (2.0 * p.o7x + t27);
+    let t459 = p.m7 * (t132 - t36 - t38);
+    let t460 = p.m6 * (-t30 - t31);
+    let t461 = t419 - p.i6zz - p.i7yy + t420 + t11 * t458 + t459 + t460;
+    let t462 = t225 + t226;
+    let t463 = t6 * t462;
+    let t464 = t7 * t461 + t463;
+    let t465 = p.o5x * p.c7y * t7;
+    let t466 = p.o7x * p.c7x;
+    let t467 = t156 + 2.0 * t157 + p.m7 * (t465 - t466);
+    let t468 = p.i6xz + p.i7xy + t44 - t45 + t11 * t467 + p.o5x * t7 * t182;
+    let t469 = p.i6yz - t49 + t199 + t200 + p.o5x * t7 * t71;
+    let t470 = t9 * t468 + t8 * t469;
+    let t471 = t5 * t470;
+    let t472 = t317 + t318;
+    let t473 = t4 * t464 + t471 + t7 * t472;
+    let t474 = t9 * t443;
+    let t475 = p.o4x * t5 * t61;
+    let t476 = t89 + t99 + t475;
+    let t477 = t131 - p.i6zz - p.i7yy + t459 + t460 + t474 + t8 * t476;
+    let t478 = p.o3y * t5 * t90;
+    let t479 = t65 + t192 + t381 + t478;
+    let t480 = p.o4x * t4 * t61;
+    let t481 = p.o3y * t5 * t71;
+    let t482 = t109 + t388 + t480 + t481;
+    let t483 = t6 * t477 + t8 * t479 + t9 * t482;
+    let t484 = t3 * t483;
+    let t485 = t146 + 2.0 * t148 + p.m7 * p.c7y * (-2.0 * p.o7x - t27);
+    let t486 = p.i6zz + p.i7yy + p.m6 * (t30 + t31) + t11 * t485 + p.o5y * t9 * t270
+        + p.o5y * t8 * t61 + p.m7 * (t36 + t38 + t151);
+    let t487 = t7 * t486;
+    let t488 = t161 + t166;
+    let t489 = t487 + t6 * t488;
+    let t490 = t5 * t489;
+    let t491 = t4 * t470;
+    let t492 = t209 + t210;
+    let t493 = p.m7 * (p.o7x * t123 - t35 - t36);
+    let t494 = t493 - p.i7zz;
+    let t495 = t9 * t494;
+    let t496 = t137 + t140;
+    let t497 = t8 * t496;
+    let t498 = p.o5y * p.m7 * t123;
+    let t499 = t495 + t497 + t498;
+    let t500 = t6 * t499;
+    let t501 = p.c7z - t29;
+    let t502 = p.m7 * p.c7y * t501 - p.i7yz;
+    let t503 = p.m7 * p.c7x * t501 - p.i7xz;
+    let t504 = t10 * t502 + t11 * t503;
+    let t505 = t500 + t7 * t504;
+    let t506 = p.o5x * p.m7 * t48;
+    let t507 = t493 - p.i7zz + p.o5x * p.m7 * t7 * t48;
+    let t508 = t173 + t175;
+    let t509 = t9 * t508;
+    let t510 = p.o5x * p.m7 * t123;
+    let t511 = t8 * t507 + t509 + p.o5x * p.m7 * t6 * t123;
+    let t512 = t5 * t511;
+    let t513 = t33 - t34;
+    let t514 = t4 * t505 + t512 + p.o3y * p.m7 * t6 * t513
+        + p.o3y * p.m7 * t7 * t8 * t66;
+    let t515 = t8 * t163 + p.m7 * p.c7x * (p.o5y + t12 - t18 - t19);
+    let t516 = t8 * t174 + p.m7 * p.c7y * (t18 - p.o5y - t12 + t19);
+    let t517 = t10 * t515 + t11 * t516 + t9 * t39;
+    let t518 = p.m7 * p.c7y * t10 * t114 + p.m7 * p.c7x * t11 * t114;
+    let t519 = t199 + t200 + t8 * t518;
+    let t520 = p.m7 * p.c7y * t10 * t120 + p.m7 * p.c7x * t11 * t120;
+    let t521 = t7 * t517 + t6 * t519 + t9 * t520;
+    let t522 = t3 * t521;
+    let t523 = p.m7 * (t35 + t36 + p.o7x * t513);
+    let t524 = p.i7zz + t523;
+    let t525 = t8 * t508;
+    let t526 = p.o5y * p.m7 * t513;
+    let t527 = t9 * t524 + t525 + t526;
+    let t528 = t29 - p.c7z;
+    let t529 = p.i7yz + p.m7 * p.c7y * t528;
+    let t530 = p.i7xz + p.m7 * p.c7x * t528;
+    let t531 = t10 * t529 + t11 * t530;
+    let t532 = t7 * t531;
+    let t533 = t6 * t527 + t532;
+    let t534 = t5 * t533;
+    let t535 = t4 * t511;
+    let t536 = p.o4x * p.m7 * t8 * t48;
+    let t537 = t274 + 2.0 * t289 + 2.0 * t296 + 2.0 * t297 + 2.0 * t299;
+    let t538 = t55 + t94 + t155 + 2.0 * t168;
+    let t539 = t109 + t480;
+    let t540 = t172 + 2.0 * t177 + 2.0 * t6 * t539;
+    let t541 = t8 * t382 + p.m5 * p.c5x * (-p.o5x - t16);
+    let t542 = p.i3xx - p.i3yy + p.i4xx - p.i4zz + p.i5xx - p.i5yy + p.i6xx - p.i6zz
+        + p.i7xx - p.i7yy + p.m3 * (t13 - t14) + 2.0 * t216 + t5 * t537 + 2.0 * t7 * t538
+        + t9 * t540 + 2.0 * t6 * t541 + 2.0 * p.o4x * t4 * t301
+        + p.m7 * (t35 - t36 - t95 - t98 + t132) + p.m5 * (t24 - t25 - t95 - t98)
+        + p.m6 * (t42 - t31 - t95 - t98) + p.m4 * (t83 - t22 - t98);
+    let t543 = t2 * t370;
+    let t544 = p.o3y * t5 * t54;
+    let t545 = t248 + t250;
+    let t546 = t2 * t411;
+    let t547 = t85 + t260;
+    let t548 = t4 * t451;
+    let t549 = t122 + t172 + 2.0 * t177;
+    let t550 = p.o3y * t6 * t71 + t548 + t5 * t549;
+    let t551 = t4 * t455;
+    let t552 = t334 - t246;
+    let t553 = p.m5 * (-t24 - t25) - p.i5zz - p.i6yy - p.i7zz + p.m6 * (-t31 - t42)
+        + t6 * t552 + p.o5x * t7 * t54
+        + p.m7 * (p.o7x * (2.0 * t34 - p.o7x - 2.0 * t33) - t35 - t36);
+    let t554 = t4 * t489;
+    let t555 = t221 + 2.0 * t222 + p.m7 * (t466 - t465);
+    let t556 = t45 - p.i6xz - p.i7xy + t77 + t11 * t555 + p.o5x * t7 * t270;
+    let t557 = p.o5x * t7 * t61;
+    let t558 = t49 - p.i6yz + t162 + t164 + t557;
+    let t559 = t9 * t556 + t8 * t558;
+    let t560 = t376 + t377;
+    let t561 = t4 * t533;
+    let t562 = p.o5x * p.m7 * t66;
+    let t563 = p.i7zz + t523 + p.o5x * p.m7 * t7 * t66;
+    let t564 = t9 * t496;
+    let t565 = p.o5x * p.m7 * t513;
+    let t566 = p.o5x * p.m7 * t6 * t513;
+    let t567 = t8 * t563 + t564 + t566;
+    let t568 = p.o3y * p.m7 * t6 * t123;
+    let t569 = p.o3y * p.m7 * t8 * t48;
+    let t570 = p.o3y * p.m7 * t7 * t8 * t48;
+    let t571 = t0 * (t1 * t312 + 2.0 * t0 * t350);
+    let t572 = t1 * (t0 * t312 - 2.0 * t1 * t350);
+    let t573 = t1 * (t2 * t266 + t3 * (t357 - 2.0 * t3 * t265))
+        + 2.0 * t0 * (t2 * t348 - t3 * t331);
+    let t574 = t4 * t213;
+    let t575 = t373 - 2.0 * t314;
+    let t576 = t5 * t575;
+    let t577 = p.o4x * t5 * t6 * t9 * t71;
+    let t578 = p.o4x * p.m5 * p.c5x * t5;
+    let t579 = t574 + t576 - 2.0 * t577 - 2.0 * p.o4x * t5 * t7 * t79
+        + 2.0 * t6 * (-p.o4x * t5 * t8 * t90 - t578) - 2.0 * p.o4x * t5 * t238;
+    let t580 = t338 - t425;
+    let t581 = t343 - t117;
+    let t582 = t6 * t581;
+    let t583 = t5 * (t313 - 2.0 * t374);
+    let t584 = p.o4x * t5 * t7 * t54;
+    let t585 = 2.0 * t208 - t274;
+    let t586 = t9 * (-t442 - p.o3y * t5 * t6 * t61);
+    let t587 = t5 * t325;
+    let t588 = t107 - t260;
+    let t589 = t369 - t121 + t7 * (t358 - t250) + t6 * t588;
+    let t590 = t1
+        * (t1
+            * (t3 * (t3 * t579 + 2.0 * t2 * (t104 - t430 + t7 * t580 + t582))
+                + 2.0 * t4 * t303 + 2.0 * t583 - 2.0 * t584 - 2.0 * t5 * t9 * t305
+                - 2.0 * t5 * t311)
+            + 2.0 * t0 * (t2 * (t4 * t320 + t5 * t585 + t586 - t587) + t3 * t589));
+    let t591 = t5 * t353;
+    let t592 = p.o5x * p.m5 * p.c5x * t7;
+    let t593 = t242 - 2.0 * t333;
+    let t594 = t7 * t593;
+    let t595 = p.o5x * p.m7 * p.c7y * t7 * t8 * t11;
+    let t596 = p.o5x * t7 * t8 * t182;
+    let t597 = 2.0 * t592 + t6 * t169 + t594 - 2.0 * p.o5x * t7 * t9 * t61 - 2.0 * t595
+        - 2.0 * t596;
+    let t598 = t6 * t160;
+    let t599 = t598 - t7 * t190;
+    let t600 = t7 * t197;
+    let t601 = t6 * t203;
+    let t602 = t9 * t599 - t600 + t601;
+    let t603 = t5 * t597 + 2.0 * t4 * t602;
+    let t604 = t5 * t603;
+    let t605 = t7 * t9 * t231;
+    let t606 = t7 * (t332 - 2.0 * t243);
+    let t607 = t604 - 2.0 * t605 + 2.0 * t6 * t229 + 2.0 * t606 - 2.0 * t7 * t236;
+    let t608 = 2.0 * t228 - t155;
+    let t609 = t6 * t267;
+    let t610 = 2.0 * t595 - 2.0 * t592 + t606 + t609 - 2.0 * p.o5x * t7 * t9 * t71
+        - 2.0 * p.o5x * t7 * t8 * t270;
+    let t611 = t5 * t610;
+    let t612 = t6 * t224;
+    let t613 = t612 - t7 * t277;
+    let t614 = t7 * t283;
+    let t615 = t6 * t258;
+    let t616 = t9 * t613 - t614 + t615;
+    let t617 = t4 * t616;
+    let t618 = p.o4x * t6 * t79;
+    let t619 = t4 * t610 + 2.0 * t5 * t602 - t7 * t254 + t618;
+    let t620 = t9 * (t612 - t7 * t321);
+    let t621 = p.o3y * p.m5 * p.c5x * t7;
+    let t622 = t4 * (t408 - p.o3y * t7 * t8 * t64 + t621);
+    let t623 = 2.0 * t168 - t220;
+    let t624 = t6 * t342 + t5 * t7 * t623 - t7 * t344;
+    let t625 = t1
+        * (t1
+            * (2.0 * t592 + t594 - 2.0 * t595 - 2.0 * t596
+                + t3 * (t3 * t607 + 2.0 * t2 * (t6 * t255 + t4 * t7 * t608 - t7 * t261))
+                + 2.0 * t5 * (t408 + t611 + 2.0 * t617 - t7 * t293) + t6 * t304
+                + 2.0 * t9 * (-t557 - p.o4x * t4 * t7 * t61)
+                + 2.0 * t4 * (p.o4x * p.m5 * p.c5x * t7 - p.o4x * t7 * t8 * t64))
+            + 2.0 * t0 * (t2 * (t615 - t614 + t5 * t619 + t620 + t622) + t3 * t624));
+    let t626 = t7 * t351;
+    let t627 = t4 * (t618 - t626);
+    let t628 = t7 * t354;
+    let t629 = t8 * t144;
+    let t630 = t188 - 2.0 * t276;
+    let t631 = t9 * t630;
+    let t632 = t629 + t631;
+    let t633 = t257 - t365;
+    let t634 = t6 * t633;
+    let t635 = t7 * t632 + 2.0 * t634;
+    let t636 = t7 * t635;
+    let t637 = t275 - 2.0 * t189;
+    let t638 = t9 * t637;
+    let t639 = p.o5x * p.m7 * p.c7y * t6 * t9 * t11;
+    let t640 = t9 * t184;
+    let t641 = t636 + 2.0 * t8 * t179 + 2.0 * t638 - 2.0 * t639 - 2.0 * t640;
+    let t642 = 2.0 * t177 - t134;
+    let t643 = t6 * t9 * t642;
+    let t644 = p.o5y * t6 * t9 * t64;
+    let t645 = t7 * t9 * t201;
+    let t646 = t8 * t193 - t245 + t643 - t644 - t645;
+    let t647 = 2.0 * t361 - 2.0 * t252 + t5 * t641 + 2.0 * t4 * t646;
+    let t648 = t5 * t647;
+    let t649 = t8 * t232;
+    let t650 = t638 + t8 * t214;
+    let t651 = t202 - t256;
+    let t652 = t6 * t651;
+    let t653 = t7 * (t7 * t650 + 2.0 * t652);
+    let t654 = t631 + t648 + t649 + 2.0 * t653 - 2.0 * t6 * t9 * t235;
+    let t655 = t7 * t651;
+    let t656 = p.o5x * t9 * t90;
+    let t657 = t205 + t6 * t632 + 2.0 * t655 - t656;
+    let t658 = t4 * t657;
+    let t659 = t9 * t642;
+    let t660 = t8 * t190 - p.o5y * t9 * t64 + t659;
+    let t661 = t5 * t660;
+    let t662 = t225 - t166;
+    let t663 = t5 * t6 * t662;
+    let t664 = t4 * t633;
+    let t665 = 2.0 * t631 + 2.0 * t639 + t653 + 2.0 * t8 * t268 - 2.0 * t9 * t272;
+    let t666 = t5 * t665;
+    let t667 = 2.0 * t143 - t172;
+    let t668 = t6 * t9 * t667;
+    let t669 = p.o5y * t6 * t9 * t90;
+    let t670 = t7 * t9 * t165;
+    let t671 = t8 * t280 - t335 + t668 - t669 - t670;
+    let t672 = t4 * t671;
+    let t673 = t6 * (t318 - t376);
+    let t674 = t6 * (t210 - t296);
+    let t675 = t339 - t291 + t4 * t665 + 2.0 * t5 * t646 + t674;
+    let t676 = t8 * t322;
+    let t677 = t4 * t9 * t324;
+    let t678 = t286 + t6 * t650 + 2.0 * t7 * t633 - p.o5x * t9 * t64;
+    let t679 = t7 * (t377 - t317 + t5 * t678 + t4 * t660) + t4 * t6 * t662 + t5 * t651;
+    let t680 = t1
+        * (t1
+            * (t636 + 2.0 * t638 - 2.0 * t639 - 2.0 * t640
+                + t3
+                    * (t3 * t654
+                        + 2.0 * t2 * (t7 * (t210 - t296 + t658 + t661) + t663 + t664))
+                + 2.0 * t5 * (t251 - t362 + t666 + 2.0 * t672 + t673) + 2.0 * t8 * t306
+                - 2.0 * t4 * t9 * t307)
+            + 2.0 * t0
+                * (t2 * (t668 - t335 - t669 - t670 + t5 * t675 + t676 - t677)
+                    + t3 * t679));
+    let t681 = p.o4x * t6 * t9 * t90;
+    let t682 = p.o4x * t4 * t6 * t9 * t90;
+    let t683 = p.o5x * t6 * t9 * t90;
+    let t684 = t10 * t130;
+    let t685 = t11 * (t221 - 2.0 * t157);
+    let t686 = p.o7x * p.m7 * p.c7x * t11;
+    let t687 = t684 + t685 + 2.0 * t686;
+    let t688 = t9 * t687;
+    let t689 = t162 - t200;
+    let t690 = t8 * t689;
+    let t691 = t688 + 2.0 * t690;
+    let t692 = t9 * t691;
+    let t693 = t10 * t149;
+    let t694 = t11 * (t156 - 2.0 * t222);
+    let t695 = t692 - 2.0 * t686 + 2.0 * t693 + 2.0 * t694;
+    let t696 = t7 * t695;
+    let t697 = t11 * (2.0 * t128 - t146);
+    let t698 = t37 + t10 * t159 + t697;
+    let t699 = t173 - t140;
+    let t700 = t8 * t698 + t9 * t699;
+    let t701 = t6 * t700;
+    let t702 = t10 * t170;
+    let t703 = t694 - 2.0 * t686 + t702;
+    let t704 = t9 * t703;
+    let t705 = t199 - t164;
+    let t706 = t8 * t705;
+    let t707 = p.o5y * p.m7 * t48;
+    let t708 = t10 * t180;
+    let t709 = p.o5x * p.m7 * p.c7x * t6 * t8 * t11;
+    let t710 = t685 + 2.0 * t686 + t7 * (2.0 * t510 + t696 + 2.0 * t701)
+        + 2.0 * t9 * (t704 + 2.0 * t706 + t707) + t708 + 2.0 * t709;
+    let t711 = t9 * t705;
+    let t712 = t8 * t687 + 2.0 * t711;
+    let t713 = t6 * t712;
+    let t714 = t7 * t698;
+    let t715 = p.o5y * p.m7 * t8 * t66;
+    let t716 = t162 - t200 + t715;
+    let t717 = t6 * t716;
+    let t718 = t137 - t175;
+    let t719 = t8 * t718;
+    let t720 = t7 * (t498 + t719);
+    let t721 = t9 * (t562 + t713 + t714) + t717 + t720;
+    let t722 = p.o4x * p.m7 * t9 * t66;
+    let t723 = t5 * t710 + 2.0 * t4 * t721 + 2.0 * t722;
+    let t724 = t5 * t723;
+    let t725 = p.o4x * p.m7 * t4 * t513;
+    let t726 = t704 + 2.0 * t706;
+    let t727 = t9 * t726;
+    let t728 = t10 * t215;
+    let t729 = 2.0 * t685 + 2.0 * t686 + t727 + 2.0 * t728;
+    let t730 = t7 * t729;
+    let t731 = t11 * (2.0 * t148 - t125);
+    let t732 = t10 * t223 - t37 + t731;
+    let t733 = t8 * t732;
+    let t734 = t9 * t718;
+    let t735 = t733 + t734;
+    let t736 = t6 * t735;
+    let t737 = p.o4x * p.m7 * t4 * t48;
+    let t738 = t692 - 2.0 * t686 + 2.0 * t693 + 2.0 * t694 + t724
+        + 2.0 * t7 * (t565 + t725 + t730 + 2.0 * t736) + 2.0 * t6 * t8 * (t506 + t737);
+    let t739 = t7 * t735;
+    let t740 = p.o5x * p.m7 * t8 * t48;
+    let t741 = t6 * t695 + 2.0 * t739 + t740;
+    let t742 = t4 * t741;
+    let t743 = t9 * t712;
+    let t744 = t162 - t200 + t715 + t743;
+    let t745 = t5 * t744;
+    let t746 = p.o5x * p.m7 * t4 * t123;
+    let t747 = t9 * t732;
+    let t748 = t8 * t699;
+    let t749 = t526 + t747 + t748;
+    let t750 = t5 * t749;
+    let t751 = p.o4x * p.m7 * t123 + t746 + t750;
+    let t752 = t4 * t700;
+    let t753 = t7 * (2.0 * t565 + t730 + 2.0 * t736);
+    let t754 = p.o5y * p.m7 * t66;
+    let t755 = t694 - 2.0 * t686 - 2.0 * t709 + t753
+        + 2.0 * t9 * (t688 + 2.0 * t690 + t754) + t10 * t269;
+    let t756 = t5 * t755;
+    let t757 = t9 * t689;
+    let t758 = t8 * t703 + 2.0 * t757;
+    let t759 = t6 * t758;
+    let t760 = t7 * t732;
+    let t761 = p.o5y * p.m7 * t8 * t48;
+    let t762 = t6 * (t199 - t164 + t761);
+    let t763 = t7 * (t526 + t748);
+    let t764 = t9 * (t506 + t759 + t760) + t762 + t763;
+    let t765 = t4 * t764;
+    let t766 = p.o3y * p.m7 * t6 * t8 * t66;
+    let t767 = p.o3y * p.m7 * t7 * t123;
+    let t768 = p.o4x * p.m7 * t9 * t48;
+    let t769 = p.o4x * p.m7 * t4 * t123;
+    let t770 = p.o4x * p.m7 * t6 * t8 * t66;
+    let t771 = p.o4x * p.m7 * t6 * t8 * t48;
+    let t772 = p.o4x * p.m7 * t7 * t513;
+    let t773 = p.o3y * p.m7 * t9 * t48;
+    let t774 = t4 * t755 + 2.0 * t5 * t721 + t771 + t772 + t773;
+    let t775 = t9 * (t506 + t737 + t759 + t760);
+    let t776 = t4 * (t766 + t767);
+    let t777 = t6 * t729 + 2.0 * t7 * t700 + p.o5x * p.m7 * t8 * t66;
+    let t778 = p.o3y * p.m7 * t123 + p.o5x * p.m7 * t5 * t513 + t4 * t749;
+    let t779 = t7 * (t569 + t5 * t777 + t4 * t744) + t6 * t778 + t5 * t735;
+    let t780 = t1
+        * (t1
+            * (t685 + 2.0 * t686 + t708 + 2.0 * t709
+                + t3
+                    * (t3 * t738
+                        + 2.0 * t2 * (t7 * (t536 + t742 + t745) + t6 * t751 + t752))
+                + 2.0 * t5 * (t756 + 2.0 * t765 + t766 + t767 + t768)
+                + t7 * (2.0 * t510 + t696 + 2.0 * t701 + 2.0 * t769)
+                + 2.0 * t9 * (t704 + 2.0 * t706 + t707 + p.o3y * p.m7 * t4 * t66)
+                + 2.0 * p.o4x * p.m7 * t4 * t6 * t8 * t66)
+            + 2.0 * t0 * (t2 * (t762 + t763 + t5 * t774 + t775 + t776) + t3 * t779));
+    let t781 = t4 * (t771 + t772);
+    let t782 = p.o5x * p.m7 * t6 * t8 * t48;
+    let t783 = p.o5x * p.m7 * t7 * t513;
+    let t784 = p.o7x * p.m7 * (-2.0 * t46 - 2.0 * t47);
+    let t785 = t2 * (t1 * t372 + t0 * t387);
+    let t786 = t1 * t3 * (2.0 * t543 - t241);
+    let t787 = t7 * (-t0 * t3 * t9 * t391 - t0 * t3 * t400);
+    let t788 = t0 * t3 * t6 * t344;
+    let t789 = t0 * t3 * t347;
+    let t790 = t426 - t337;
+    let t791 = t6 * (t428 - t100);
+    let t792 = t118 - t346 + t7 * t790 + t791;
+    let t793 = p.o4x * t5 * t64;
+    let t794 = t4 * t379 + t5 * (2.0 * t289 - t187)
+        + t9 * (-p.o3y * t5 * t6 * t71 - t793) - t5 * t386;
+    let t795 = t3 * (t1 * (t2 * t579 + 2.0 * t3 * t792) + t0 * t794);
+    let t796 = t7
+        * (t9 * (t0 * t2 * (t4 * t389 - t393) + t1 * (t390 - t5 * t392))
+            + t0 * t2 * (t4 * t397 - t403) + t1 * (t398 - t5 * t402));
+    let t797 = t6 * (t0 * t2 * t588 + t1 * t581);
+    let t798 = t0 * t2 * (t369 - t121);
+    let t799 = t1 * (t104 - t430);
+    let t800 = t6 * t364 + t4 * t7 * t623 - t7 * t368;
+    let t801 = p.o3y * t6 * t79;
+    let t802 = t601 - t600
+        + t5 * (t4 * t597 + 2.0 * t5 * t616 - t7 * t363 + p.o4x * t6 * t54)
+        + t9 * (t598 - t7 * t380) + t4 * (t801 - t621 - p.o3y * t7 * t8 * t90);
+    let t803 = t3 * (t1 * (t2 * t607 + 2.0 * t3 * t800) + t0 * t802);
+    let t804 = t6 * (t9 * t395 + t0 * t2 * t400 + t1 * t404);
+    let t805 = t6 * t8 * t160;
+    let t806 = t7
+        * (t9
+            * (t0 * t2 * t5 * (2.0 * t6 * t165 - t7 * t214)
+                + t1 * t4 * (2.0 * t6 * t201 - t7 * t144))
+            + t0 * t2 * t5 * (2.0 * t805 - t7 * t218 + 2.0 * t6 * t51)
+            + t1 * t4 * (2.0 * t6 * t8 * t224 - t7 * t153 + 2.0 * t6 * t78));
+    let t807 = t7 * (t0 * t2 * t344 + t1 * t261);
+    let t808 = t4 * t678;
+    let t809 = t8 * t277 - p.o5y * t9 * t90 + t9 * t667;
+    let t810 = t5 * t809;
+    let t811 = t161 - t226;
+    let t812 = t5 * t6 * t811;
+    let t813 = t4 * t651;
+    let t814 = t7 * (t297 - t209 + t808 + t810) + t812 + t813;
+    let t815 = t6 * (t297 - t209);
+    let t816 = t643 - t245 - t644 - t645
+        + t5 * (t290 - t340 + t4 * t641 + 2.0 * t5 * t671 + t815) + t8 * t383
+        - t4 * t9 * t384;
+    let t817 = t3 * (t1 * (t2 * t654 + 2.0 * t3 * t814) + t0 * t816);
+    let t818 = t7
+        * (t8 * t395
+            + t9
+                * (t0 * t2 * (t5 * t6 * t637 + t4 * t642)
+                    + t1 * (t4 * t6 * t630 + t5 * t642))
+            + t0 * t2 * (-t317 - t5 * t9 * t396 - p.o5y * t4 * t9 * t64)
+            + t1 * (-t296 - t4 * t9 * t401 - p.o5y * t5 * t9 * t64));
+    let t819 = t6 * (t0 * t2 * t4 * t662 + t1 * t5 * t662);
+    let t820 = t0 * t2 * t5 * t651;
+    let t821 = t1 * t4 * t633;
+    let t822 = t4 * t777;
+    let t823 = t199 - t164 + t761 + t9 * t758;
+    let t824 = t5 * t823;
+    let t825 = p.o5x * p.m7 * t4 * t513;
+    let t826 = t9 * t698;
+    let t827 = t498 + t719 + t826;
+    let t828 = t5 * t827;
+    let t829 = t4 * t735;
+    let t830 = t7 * (t822 + t824 + p.o4x * p.m7 * t8 * t66)
+        + t6 * (p.o4x * p.m7 * t513 + t825 + t828) + t829;
+    let t831 = p.o4x * p.m7 * t7 * t123;
+    let t832 = p.o3y * p.m7 * t9 * t66;
+    let t833 = p.o4x * p.m7 * t4 * t66;
+    let t834 = p.o3y * p.m7 * t6 * t8 * t48;
+    let t835 = p.o3y * p.m7 * t7 * t513;
+    let t836 = t717 + t720 + t5 * (t770 + t4 * t710 + 2.0 * t5 * t764 + t831 + t832)
+        + t9 * (t562 + t713 + t714 + t833) + t4 * (t834 + t835);
+    let t837 = t3 * (t1 * (t2 * t738 + 2.0 * t3 * t830) + t0 * t836);
+    let t838 = t7
+        * (t9
+            * (t0 * t2 * (t5 * (t6 * t726 + 2.0 * t7 * t699) + t4 * t712)
+                + t1 * (t4 * (t6 * t691 + 2.0 * t7 * t718) + t5 * t712))
+            + t0 * t2
+                * (t569
+                    + t5
+                        * (t6 * (2.0 * t685 + 2.0 * t686 + 2.0 * t728)
+                            + t8 * (t562 + 2.0 * t714)) + t4 * t716)
+            + t1
+                * (t536
+                    + t4
+                        * (t6 * (2.0 * t693 - 2.0 * t686 + 2.0 * t694)
+                            + t8 * (t506 + 2.0 * t760)) + t5 * t716));
+    let t839 = t6 * (t0 * t2 * t778 + t1 * t751);
+    let t840 = t0 * t2 * t5 * t735;
+    let t841 = t1 * t4 * t700;
+    let t842 = t5 * (t0 * t406 - t1 * t213);
+    let t843 = t0 * (t2 * t330 + t3 * t409);
+    let t844 = t1
+        * (p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz + p.m3 * (t13 + t14) + t233
+            + 2.0 * t4 * t353 + 2.0 * t355 + 2.0 * t356
+            + p.m7 * (t35 + t36 + t95 + t98 + t106) + p.m5 * (t24 + t25 + t95 + t98)
+            + p.m6 * (t31 + t42 + t95 + t98) + p.m4 * (t22 + t83 + t98));
+    let t845 = t4 * (t1 * t406 + t0 * t213);
+    let t846 = t5 * (t1 * t2 * t585 + t0 * t575);
+    let t847 = t1 * (t2 * (t586 - t587) - t3 * t5 * t407);
+    let t848 = t0 * (-2.0 * t577 - 2.0 * t591);
+    let t849 = t5 * (t1 * (t2 * t619 + t3 * (t6 * t336 - t356 + t7 * t623)) + t0 * t603);
+    let t850 = t1
+        * (t2 * (t615 - t614 + t620 + t622)
+            + t3 * (t415 - t295 + t4 * (t6 * t249 - t7 * t259)));
+    let t851 = t0 * (2.0 * t113 - 2.0 * t605 + 2.0 * t627 - 2.0 * t628);
+    let t852 = t5 * (t1 * (t2 * t675 + t3 * (t202 - t256 + t7 * t678)) + t0 * t647);
+    let t853 = t6 * t662;
+    let t854 = t377 - t317;
+    let t855 = t1
+        * (t2 * (t668 - t335 - t669 - t670 + t676 - t677)
+            + t3 * (t4 * (t7 * t660 + t853) + t7 * t854));
+    let t856 = t0 * (t631 + t649 - 2.0 * t682 - 2.0 * t683);
+    let t857 = t5
+        * (t1 * (t2 * t774 + t3 * (t566 + t733 + t734 + t7 * t777)) + t0 * t723);
+    let t858 = t1
+        * (t2 * (t762 + t763 + t775 + t776)
+            + t3 * (t568 + t570 + t4 * (t7 * t744 + t6 * t749)));
+    let t859 = t0 * (t692 + 2.0 * t781 + 2.0 * t782 + 2.0 * t783 + t784);
+    let t860 = t0 * (t7 * t413 + t422 + t2 * t424);
+    let t861 = t1 * (t118 + t7 * t427 + t6 * t429 + t430);
+    let t862 = t1 * (t2 * t421 + t7 * (t546 - t3 * t410) - t3 * t424);
+    let t863 = p.o3y * t4 * t79 - t447;
+    let t864 = t4 * t416 - t5 * t414;
+    let t865 = t263 - t116 + t7 * (t248 - t360) + t6 * (t85 - t367);
+    let t866 = -2.0 * t595 - t4 * t7 * t363 - t5 * t7 * t341 - 2.0 * t7 * t418;
+    let t867 = t1
+        * (t6 * t413 + t7 * (t2 * t4 * t623 + t3 * t593) + t3 * t866 - t2 * t7 * t423);
+    let t868 = t6 * t427;
+    let t869 = t5 * t7 * t608;
+    let t870 = t7 * t429;
+    let t871 = t0 * (t868 + t869 - t870);
+    let t872 = p.o5y * t8 * t182;
+    let t873 = p.o5y * t9 * t71;
+    let t874 = t4 * (t339 - t291 + t815) + t5 * (t251 - t362 + t6 * t854)
+        + 2.0 * p.m7 * p.c7y * t11 * (t29 - t28) + 2.0 * t6 * (t286 - p.o5x * t9 * t182)
+        + 2.0 * t872 - 2.0 * t873;
+    let t875 = t1
+        * (t7 * (t2 * (t808 + t810) + t3 * t635) + t3 * t874 + t2 * (t812 + t813));
+    let t876 = t7 * (t5 * t657 + t4 * t809);
+    let t877 = t4 * t6 * t811;
+    let t878 = t5 * t633;
+    let t879 = t0 * (t876 + t877 + t878);
+    let t880 = 2.0 * t510 + t696 + 2.0 * t701 + t769 + p.o3y * p.m7 * t5 * t513;
+    let t881 = p.o5y * p.m7 * p.c7x * t9 * t11;
+    let t882 = t685 + 2.0 * t686 + 2.0 * t709 + t4 * (t770 + t773) + t5 * (t768 + t834)
+        + t10 * t417 + 2.0 * t881;
+    let t883 = t1
+        * (t7 * (t2 * (t822 + t824) + t3 * t880) + t3 * t882
+            + t2 * (t829 + t6 * (t825 + t828)));
+    let t884 = t7 * (t5 * t741 + t4 * t823);
+    let t885 = t6 * (p.o5x * p.m7 * t5 * t123 + t4 * t827);
+    let t886 = t5 * t700;
+    let t887 = t0 * (t884 + t885 + t886);
+    let t888 = t0 * (t2 * t439 + t450);
+    let t889 = t1 * (t316 + t352 + t9 * t454 + t456 + t457);
+    let t890 = t1 * (t2 * t449 - t3 * t439);
+    let t891 = t234 - t478;
+    let t892 = t7 * (p.m5 * p.c5x * t17 + t9 * (t230 - t481) + t8 * t891)
+        + t6 * (t94 - t544);
+    let t893 = t1 * (t2 * (t457 + t9 * (t453 - t5 * t431) - t5 * t435) + t3 * t892);
+    let t894 = t9 * (t548 - t433);
+    let t895 = t0 * (t551 - t437 + t894);
+    let t896 = t113 - t628;
+    let t897 = t6 * t445 - t7 * t448;
+    let t898 = t601 - t600;
+    let t899 = t618 - t626 + t9 * (t5 * t599 - p.o4x * t7 * t71 - p.o5x * t4 * t7 * t71)
+        + t5 * t898 + t4 * t896;
+    let t900 = t853 + t7 * (t659 - t474 + t8 * t440);
+    let t901 = t1
+        * (t2
+            * (t8 * t434 + t9 * (t4 * t6 * t667 + t5 * t630) + t4 * (-t669 - t670)
+                - p.o5x * t5 * t6 * t9 * t90 - p.o3y * t6 * t9 * t64) + t3 * t900);
+    let t902 = t8 * t454;
+    let t903 = t9 * (t5 * t6 * t642 + t4 * t630);
+    let t904 = -t644 - t645;
+    let t905 = t5 * t904;
+    let t906 = p.o5x * t4 * t6 * t9 * t90;
+    let t907 = t0 * (t902 - t681 + t903 + t905 - t906);
+    let t908 = t782 + t783 + t784;
+    let t909 = t754 + p.o3y * p.m7 * t4 * t48 + p.o4x * p.m7 * t5 * t48;
+    let t910 = t7 * (t162 - t200 + t743 + t8 * t909)
+        + t6
+            * (t526 + t747 + t748 + p.o3y * p.m7 * t4 * t123 + p.o4x * p.m7 * t5 * t123);
+    let t911 = t1
+        * (t2
+            * (t766 + t767 + t9 * (t4 * (t759 + t760) + t5 * t691) + t4 * (t762 + t763)
+                + t5 * t908) + t3 * t910);
+    let t912 = t713 + t714;
+    let t913 = t9 * (t5 * t912 + t4 * t691);
+    let t914 = t717 + t720;
+    let t915 = t5 * t914;
+    let t916 = t4 * t908;
+    let t917 = t0 * (t771 + t772 + t913 + t915 + t916);
+    let t918 = t0 * (t2 * t473 + t484);
+    let t919 = t1 * (t490 + t491 + t7 * t492);
+    let t920 = t1 * (t2 * t483 - t3 * t473);
+    let t921 = t6 * (t9 * t891 + t8 * (t480 - p.o3y * t5 * t61)) + t8 * (t441 - t793)
+        + t9 * (t108 - t475);
+    let t922 = t1 * (t2 * (t491 - t5 * t464) + t3 * t921);
+    let t923 = t0 * (t554 - t471);
+    let t924 = p.o5x * p.m7 * p.c7y * t6 * t11;
+    let t925 = t9 * (t183 + t924) + p.o5x * t6 * t8 * t71;
+    let t926 = t805 - t7 * t477 + t6 * t9 * t165;
+    let t927 = t1
+        * (t2 * (t4 * (t6 * t461 - t7 * t462) + t5 * t925 + t6 * t472) + t3 * t926);
+    let t928 = t6 * t486 - t7 * t488;
+    let t929 = t5 * t928;
+    let t930 = t4 * t925;
+    let t931 = t6 * t492;
+    let t932 = t0 * (t929 + t930 + t931);
+    let t933 = p.o5y * p.m7 * p.c7y * t8 * t11;
+    let t934 = t8 * t468 - t9 * t469;
+    let t935 = t6 * (t444 - t9 * t476) - t9 * t479 + t8 * t482;
+    let t936 = p.o5y * t8 * t270;
+    let t937 = p.o5y * t9 * t61;
+    let t938 = t936 - t933 - t937;
+    let t939 = t634 + t7 * t938;
+    let t940 = t5 * t939 + t4 * t934 + t7 * (t361 - t252);
+    let t941 = p.o5x * p.m7 * p.c7x * t7 * t11;
+    let t942 = t719 + t9 * (t37 + t697 + t10 * t467 + t941);
+    let t943 = p.o3y * p.m7 * t7 * t9 * t48;
+    let t944 = t6 * (t684 + t685 + 2.0 * t686 + t9 * t909)
+        + t8 * (t562 + t714 + t833 + p.o3y * p.m7 * t5 * t48) + t7 * t9 * t699;
+    let t945 = t1
+        * (t2
+            * (t4 * (t736 + t7 * (t685 + 2.0 * t686 + t881 + t10 * t458)) + t5 * t942
+                + t943) + t3 * t944);
+    let t946 = t694 - 2.0 * t686 - t881 + t10 * t485;
+    let t947 = t701 + t7 * t946;
+    let t948 = t5 * t947;
+    let t949 = t4 * t942;
+    let t950 = p.o4x * p.m7 * t7 * t9 * t66;
+    let t951 = t0 * (t948 + t949 + t950);
+    let t952 = t0 * (t2 * t514 + t522);
+    let t953 = t1
+        * (t534 + t535 + p.o4x * p.m7 * t6 * t123 + p.o4x * p.m7 * t7 * t8 * t48);
+    let t954 = t1 * (t2 * t521 - t3 * t514);
+    let t955 = t7 * (p.m7 * p.c7x * t10 * (t15 - t16) + p.m7 * p.c7y * t11 * t17)
+        + t6 * t8 * (p.m7 * p.c7y * t10 * t17 + p.m7 * p.c7x * t11 * t17)
+        + t9 * (p.m7 * p.c7y * t10 * t20 + p.m7 * p.c7x * t11 * t20);
+    let t956 = t1 * (t2 * (t535 - t5 * t505) + t3 * t955);
+    let t957 = t0 * (t561 - t512);
+    let t958 = p.o5x * p.m7 * t7 * t123;
+    let t959 = t782 - t958;
+    let t960 = t6 * t517 - t7 * t519;
+    let t961 = t1
+        * (t2 * (t766 - t835 + t4 * (t6 * t504 - t7 * t499) + t5 * t959) + t3 * t960);
+    let t962 = t6 * t531 - t7 * t527;
+    let t963 = t5 * t962;
+    let t964 = t4 * t959;
+    let t965 = t0 * (t771 - t831 + t963 + t964);
+    let t966 = t8 * t494 - t564;
+    let t967 = p.o5y * p.m7 * p.c7y * t9 * t10;
+    let t968 = t525 - t9 * t507;
+    let t969 = p.o3y * p.m7 * t7 * t9 * t66;
+    let t970 = t7
+        * (t10 * (p.o7x * p.m7 * p.c7x * t8 - t9 * t163)
+            + t11 * (-t9 * t174 - p.o7x * p.m7 * p.c7y * t8) + t8 * t39) - t6 * t9 * t518
+        + t8 * t520;
+    let t971 = t1
+        * (t2 * (t4 * (t6 * t966 + t7 * (t881 + t967)) + t5 * t968 - t969) + t3 * t970);
+    let t972 = -t881 - t967;
+    let t973 = t6 * (t8 * t524 - t509) + t7 * t972;
+    let t974 = t5 * t973;
+    let t975 = t4 * t968;
+    let t976 = p.o4x * p.m7 * t7 * t9 * t48;
+    let t977 = t0 * (t974 + t975 - t976);
+    let t978 = t690 + t754 + p.o7x * p.m7 * t9 * t66;
+    let t979 = t711 + t8 * (t958 + p.o7x * p.m7 * t66) + p.o5x * p.m7 * t6 * t66;
+    let t980 = t7 * (t10 * t516 - t11 * t515)
+        + t6
+            * (t137 - t175
+                + t8 * (p.m7 * p.c7x * t10 * t114 - p.m7 * p.c7y * t11 * t114))
+        + t9 * (p.m7 * p.c7x * t10 * t120 - p.m7 * p.c7y * t11 * t120);
+    let t981 = t10 * t530 - t11 * t529;
+    let t982 = t6 * (t706 + t707 + p.o7x * p.m7 * t9 * t48) + t7 * t981;
+    let t983 = p.o4x * p.m7 * t6 * t66 + t5 * t982 + t4 * t979
+        + p.o4x * p.m7 * t7 * t8 * t123;
+    let t984 = t2 * (t3 * t542 + 2.0 * t543);
+    let t985 = t3 * (t2 * t542 - 2.0 * t371);
+    let t986 = t3
+        * (t3
+            * (t583 - 2.0 * t584 + t4 * t537 - 2.0 * p.o4x * t5 * t6 * t9 * t61
+                + 2.0 * t6 * (t578 - p.o4x * t5 * t8 * t64) - 2.0 * p.o4x * t5 * t301)
+            + 2.0 * t2 * t792);
+    let t987 = t7 * (2.0 * t446 - 2.0 * p.o4x * t5 * t79);
+    let t988 = t5 * (t239 + t308 + t315 + t376 + t377);
+    let t989 = t4 * (t209 + t210 + t212 + t294 + t302);
+    let t990 = t3
+        * (t3
+            * (2.0 * t594 + t5 * (t611 + 2.0 * t617) + 2.0 * t6 * t538
+                - 2.0 * t7 * t9 * t539 - 2.0 * t7 * t541) + 2.0 * t2 * t800);
+    let t991 = t6 * (2.0 * t80 + 2.0 * t81 + t220 + 2.0 * t228 + 2.0 * t544);
+    let t992 = t4 * t7 * t254;
+    let t993 = t5 * t7 * t293;
+    let t994 = t7 * (t245 + t246 + p.o5x * t8 * t270);
+    let t995 = t3
+        * (t3
+            * (2.0 * t636 + t638 + t5 * (2.0 * t251 - 2.0 * t362 + t666 + 2.0 * t672)
+                + t8 * t540 - 2.0 * t6 * t9 * t382) + 2.0 * t2 * t814);
+    let t996 = t4 * (t290 - t340 + t674);
+    let t997 = t5 * (t361 - t252 + t673);
+    let t998 = p.m7 * p.c7y * t11 * (t28 - t29);
+    let t999 = t6 * (t205 - p.o5x * t9 * t270);
+    let t1000 = t3
+        * (t3
+            * (2.0 * t685 + 2.0 * t686 + t727 + 2.0 * t728
+                + t5 * (t756 + 2.0 * t765 + 2.0 * t768)
+                + 2.0 * t7 * (t510 + t696 + 2.0 * t701 + t769)
+                + 2.0 * t6 * t8 * (t562 + t833)) + 2.0 * t2 * t830);
+    let t1001 = t7
+        * (2.0 * t565 + 2.0 * t725 + t730 + 2.0 * t736 + 2.0 * p.o3y * p.m7 * t5 * t123);
+    let t1002 = t4 * (t771 + t832);
+    let t1003 = t5 * (t722 + t766);
+    let t1004 = t10 * (t146 + 2.0 * t148 + 2.0 * p.m7 * p.c7y * (-p.o7x - t26 - t27));
+    let t1005 = t3 * t794;
+    let t1006 = t2 * t589;
+    let t1007 = t3 * t802;
+    let t1008 = t2 * t624;
+    let t1009 = t3 * t816;
+    let t1010 = t2 * t679;
+    let t1011 = t3 * t836;
+    let t1012 = t2 * t779;
+    let t1013 = t7 * (t2 * t545 - t412);
+    let t1014 = t2 * (t121 + t263 + t6 * t547);
+    let t1015 = t6 * (t3 * t545 + t546);
+    let t1016 = t7 * (t3 * t4 * t608 + t2 * t593);
+    let t1017 = t2 * t866;
+    let t1018 = t3 * t7 * t547;
+    let t1019 = t7 * (t3 * (t658 + t661) + t2 * t635);
+    let t1020 = t2 * t874;
+    let t1021 = t3 * (t663 + t664);
+    let t1022 = t7 * (t3 * (t742 + t745) + t2 * t880);
+    let t1023 = t2 * t882;
+    let t1024 = t3 * (t752 + t6 * (t746 + t750));
+    let t1025 = t2 * (t385 + t9 * t550 + t551 + t5 * t553 + t6 * t399);
+    let t1026 = t3 * (t9 * (t4 * t549 - t452) - t456 + t4 * t553);
+    let t1027 = t2 * t892;
+    let t1028 = t3
+        * (t8 * t550 + t9 * (t4 * t6 * t642 + t5 * t637) + t4 * t904
+            - p.o5x * t5 * t6 * t9 * t64 - p.o3y * t6 * t9 * t90);
+    let t1029 = t2 * t900;
+    let t1030 = p.o5x * p.m7 * t6 * t8 * t66;
+    let t1031 = t3
+        * (t834 + t835 + t9 * (t4 * t912 + t5 * t726) + t4 * t914
+            + t5 * (t958 + t1030 + p.o7x * p.m7 * (2.0 * t46 + 2.0 * t47)));
+    let t1032 = t2 * t910;
+    let t1033 = t2 * (t554 + t5 * t559 + t7 * t560);
+    let t1034 = t2 * t921;
+    let t1035 = t3 * (t4 * t559 - t490);
+    let t1036 = t2 * t926;
+    let t1037 = t3
+        * (t4 * t928 + t5 * (t9 * (t271 - t924) + p.o5x * t6 * t8 * t61) + t6 * t560);
+    let t1038 = t2 * t944;
+    let t1039 = t3
+        * (t969 + t4 * t947 + t5 * (t748 + t9 * (t731 - t37 - t941 + t10 * t555)));
+    let t1040 = t2 * (t561 + t5 * t567 + t568 + t570);
+    let t1041 = t3 * (t4 * t567 - t534);
+    let t1042 = t2 * t955;
+    let t1043 = t3 * (t834 - t767 + t4 * t962 + t5 * (t1030 - t783));
+    let t1044 = t2 * t960;
+    let t1045 = t3 * (t4 * t973 - t943 + t5 * (t497 - t9 * t563));
+    let t1046 = t2 * t970;
+    let t1047 = t7 * t809;
+    let t1048 = t6 * t811;
+    let t1049 = t7 * t823;
+    let t1050 = t6 * t827;
+    let t1051 = t6 * t946;
+    let t1052 = t7 * t966;
+    let t1053 = t6 * t972;
+    let t1054 = 0.5 * t571 + 0.5 * t572;
+    let t1055 = 0.5 * t574 + 0.5 * t576 - t577 + 0.5 * t590 - t591;
+    let t1056 = t113 + 0.5 * t604 - t605 + 0.5 * t625 + t627 - t628;
+    let t1057 = 0.5 * t631 + 0.5 * t648 + 0.5 * t649 + 0.5 * t680 - t682 - t683;
+    let t1058 = 0.5 * t692 + 0.5 * t724 + 0.5 * t780 + t781 + t782 + t783 + 0.5 * t784;
+    let t1059 = 0.5 * t785 + 0.5 * t786 + 0.5 * t787 - 0.5 * t788 - 0.5 * t789
+        + 0.5 * t842 + 0.5 * t843 - 0.5 * t844;
+    let t1060 = 0.5 * t795 + 0.5 * t796 + 0.5 * t797 + 0.5 * t798 + 0.5 * t799
+        + 0.5 * t860 - 0.5 * t861;
+    let t1061 = 0.5 * t803 + 0.5 * t804 + 0.5 * t806 - 0.5 * t807 + 0.5 * t888
+        - 0.5 * t889;
+    let t1062 = 0.5 * t817 + 0.5 * t818 + 0.5 * t819 + 0.5 * t820 + 0.5 * t821
+        + 0.5 * t918 - 0.5 * t919;
+    let t1063 = 0.5 * t837 + 0.5 * t838 + 0.5 * t839 + 0.5 * t840 + 0.5 * t841
+        + 0.5 * t952 - 0.5 * t953;
+    let t1064 = dq1 * t1 * t573;
+    let t1065 = 0.5 * t845 + 0.5 * t846 + 0.5 * t847 + 0.5 * t848 + 0.5 * t862;
+    let t1066 = 0.5 * t849 + 0.5 * t850 + 0.5 * t851 + 0.5 * t890;
+    let t1067 = 0.5 * t852 + 0.5 * t855 + 0.5 * t856 + 0.5 * t920;
+    let t1068 = 0.5 * t857 + 0.5 * t858 + 0.5 * t859 + 0.5 * t954;
+    let t1069 = 0.5 * t867 + 0.5 * t871 + 0.5 * t893 + 0.5 * t895;
+    let t1070 = 0.5 * t875 + 0.5 * t879 + 0.5 * t922 + 0.5 * t923;
+    let t1071 = 0.5 * t883 + 0.5 * t887 + 0.5 * t956 + 0.5 * t957;
+    let t1072 = 0.5 * t901 + 0.5 * t907 + 0.5 * t927 + 0.5 * t932;
+    let t1073 = 0.5 * t911 + 0.5 * t917 + 0.5 * t961 + 0.5 * t965;
+    let t1074 = 0.5 * t945 + 0.5 * t951 + 0.5 * t971 + 0.5 * t977;
+    let t1075 = 0.5 * t785 + 0.5 * t786 + 0.5 * t787 - 0.5 * t788 - 0.5 * t789
+        - 0.5 * t842 - 0.5 * t843 + 0.5 * t844;
+    let t1076 = 0.5 * t795 + 0.5 * t796 + 0.5 * t797 + 0.5 * t798 + 0.5 * t799
+        - 0.5 * t860 + 0.5 * t861;
+    let t1077 = 0.5 * t803 + 0.5 * t804 + 0.5 * t806 - 0.5 * t807 - 0.5 * t888
+        + 0.5 * t889;
+    let t1078 = 0.5 * t817 + 0.5 * t818 + 0.5 * t819 + 0.5 * t820 + 0.5 * t821
+        - 0.5 * t918 + 0.5 * t919;
+    let t1079 = 0.5 * t837 + 0.5 * t838 + 0.5 * t839 + 0.5 * t840 + 0.5 * t841
+        - 0.5 * t952 + 0.5 * t953;
+    let t1080 = 0.5 * t984 + 0.5 * t985;
+    let t1081 = 0.5 * t986 + 0.5 * t987 - t988 + t989;
+    let t1082 = t595 + 0.5 * t606 + 0.5 * t990 + 0.5 * t991 - t992 - t993 - t994;
+    let t1083 = 0.5 * t653 + t936 - t937 + 0.5 * t995 + t996 + t997 + t998 + t999;
+    let t1084 = 0.5 * t694 - t686 - t709 - t881 + 0.5 * t1000 + 0.5 * t1001 + t1002
+        + t1003 + 0.5 * t1004;
+    let t1085 = 0.5 * t1005 - 0.5 * t422 + 0.5 * t1006 + 0.5 * t1013 + 0.5 * t1014;
+    let t1086 = 0.5 * t1007 - 0.5 * t450 + 0.5 * t1008 + 0.5 * t1025;
+    let t1087 = 0.5 * t1009 - 0.5 * t484 + 0.5 * t1010 + 0.5 * t1033;
+    let t1088 = 0.5 * t1011 - 0.5 * t522 + 0.5 * t1012 + 0.5 * t1040;
+    let t1089 = 0.5 * t1015 + 0.5 * t1016 + 0.5 * t1017 - 0.5 * t1018 + 0.5 * t1026
+        + 0.5 * t1027;
+    let t1090 = 0.5 * t1019 + 0.5 * t1020 + 0.5 * t1021 + 0.5 * t1034 + 0.5 * t1035;
+    let t1091 = 0.5 * t1022 + 0.5 * t1023 + 0.5 * t1024 + 0.5 * t1041 + 0.5 * t1042;
+    let t1092 = 0.5 * t1028 + 0.5 * t1029 + 0.5 * t1036 + 0.5 * t1037;
+    let t1093 = 0.5 * t1031 + 0.5 * t1032 + 0.5 * t1043 + 0.5 * t1044;
+    let t1094 = 0.5 * t1038 + 0.5 * t1039 + 0.5 * t1045 + 0.5 * t1046;
+    let t1095 = 0.5 * t788 - 0.5 * t785 - 0.5 * t786 - 0.5 * t787 + 0.5 * t789
+        + 0.5 * t842 + 0.5 * t843 - 0.5 * t844;
+    let t1096 = 0.5 * t845 + 0.5 * t846 + 0.5 * t847 + 0.5 * t848 - 0.5 * t862;
+    let t1097 = 0.5 * t849 + 0.5 * t850 + 0.5 * t851 - 0.5 * t890;
+    let t1098 = 0.5 * t852 + 0.5 * t855 + 0.5 * t856 - 0.5 * t920;
+    let t1099 = 0.5 * t857 + 0.5 * t858 + 0.5 * t859 - 0.5 * t954;
+    let t1100 = 0.5 * t422 + 0.5 * t1005 + 0.5 * t1006 - 0.5 * t1013 - 0.5 * t1014;
+    let t1101 = 0.5 * t450 + 0.5 * t1007 + 0.5 * t1008 - 0.5 * t1025;
+    let t1102 = 0.5 * t484 + 0.5 * t1009 + 0.5 * t1010 - 0.5 * t1033;
+    let t1103 = 0.5 * t522 + 0.5 * t1011 + 0.5 * t1012 - 0.5 * t1040;
+    let t1104 = 0.5 * t574 + 0.5 * t576 - t577 - t591;
+    let t1105 = t113 + 0.5 * t604 - t605 + t627 - t628;
+    let t1106 = 0.5 * t631 + 0.5 * t648 + 0.5 * t649 - t682 - t683;
+    let t1107 = 0.5 * t692 + 0.5 * t724 + t781 + t782 + t783 + 0.5 * t784;
+    let t1108 = 0.5 * t551 - 0.5 * t437 + 0.5 * t868 + 0.5 * t869 - 0.5 * t870
+        + 0.5 * t894;
+    let t1109 = 0.5 * t554 - 0.5 * t471 + 0.5 * t876 + 0.5 * t877 + 0.5 * t878;
+    let t1110 = 0.5 * t561 - 0.5 * t512 + 0.5 * t884 + 0.5 * t885 + 0.5 * t886;
+    let t1111 = 0.5 * t902 - 0.5 * t681 + 0.5 * t903 + 0.5 * t905 - 0.5 * t906
+        + 0.5 * t929 + 0.5 * t930 + 0.5 * t931;
+    let t1112 = t771 + 0.5 * t772 - 0.5 * t831 + 0.5 * t913 + 0.5 * t915 + 0.5 * t916
+        + 0.5 * t963 + 0.5 * t964;
+    let t1113 = 0.5 * t948 + 0.5 * t949 + 0.5 * t950 + 0.5 * t974 + 0.5 * t975
+        - 0.5 * t976;
+    let t1114 = 0.5 * t860 - 0.5 * t795 - 0.5 * t796 - 0.5 * t797 - 0.5 * t798
+        - 0.5 * t799 - 0.5 * t861;
+    let t1115 = 0.5 * t862 - 0.5 * t845 - 0.5 * t846 - 0.5 * t847 - 0.5 * t848;
+    let t1116 = 0.5 * t867 + 0.5 * t871 - 0.5 * t893 - 0.5 * t895;
+    let t1117 = 0.5 * t875 + 0.5 * t879 - 0.5 * t922 - 0.5 * t923;
+    let t1118 = 0.5 * t883 + 0.5 * t887 - 0.5 * t956 - 0.5 * t957;
+    let t1119 = 0.5 * t1013 - 0.5 * t422 - 0.5 * t1005 - 0.5 * t1006 + 0.5 * t1014;
+    let t1120 = 0.5 * t1015 + 0.5 * t1016 + 0.5 * t1017 - 0.5 * t1018 - 0.5 * t1026
+        - 0.5 * t1027;
+    let t1121 = 0.5 * t1019 + 0.5 * t1020 + 0.5 * t1021 - 0.5 * t1034 - 0.5 * t1035;
+    let t1122 = 0.5 * t1022 + 0.5 * t1023 + 0.5 * t1024 - 0.5 * t1041 - 0.5 * t1042;
+    let t1123 = 0.5 * t437 - 0.5 * t551 + 0.5 * t868 + 0.5 * t869 - 0.5 * t870
+        - 0.5 * t894;
+    let t1124 = 0.5 * t471 - 0.5 * t554 + 0.5 * t876 + 0.5 * t877 + 0.5 * t878;
+    let t1125 = 0.5 * t512 - 0.5 * t561 + 0.5 * t884 + 0.5 * t885 + 0.5 * t886;
+    let t1126 = t595 + 0.5 * t606 + 0.5 * t609 - t994;
+    let t1127 = 0.5 * t653 + t936 - t937 + t998 + t999;
+    let t1128 = 0.5 * t694 - t686 - t709 + 0.5 * t753 - t881 + 0.5 * t1004;
+    let t1129 = 0.5 * t463 - 0.5 * t487 + 0.5 * t1047 + 0.5 * t1048;
+    let t1130 = 0.5 * t500 - 0.5 * t532 + 0.5 * t1049 + 0.5 * t1050;
+    let t1131 = 0.5 * t739 + t740 + 0.5 * t1051 + 0.5 * t1052 + 0.5 * t1053;
+    let t1132 = 0.5 * t807 - 0.5 * t803 - 0.5 * t804 - 0.5 * t806 + 0.5 * t888
+        - 0.5 * t889;
+    let t1133 = 0.5 * t890 - 0.5 * t849 - 0.5 * t850 - 0.5 * t851;
+    let t1134 = 0.5 * t893 - 0.5 * t867 - 0.5 * t871 + 0.5 * t895;
+    let t1135 = 0.5 * t901 + 0.5 * t907 - 0.5 * t927 - 0.5 * t932;
+    let t1136 = 0.5 * t911 + 0.5 * t917 - 0.5 * t961 - 0.5 * t965;
+    let t1137 = 0.5 * t1025 - 0.5 * t450 - 0.5 * t1007 - 0.5 * t1008;
+    let t1138 = 0.5 * t1018 - 0.5 * t1015 - 0.5 * t1016 - 0.5 * t1017 + 0.5 * t1026
+        + 0.5 * t1027;
+    let t1139 = 0.5 * t1028 + 0.5 * t1029 - 0.5 * t1036 - 0.5 * t1037;
+    let t1140 = 0.5 * t1031 + 0.5 * t1032 - 0.5 * t1043 - 0.5 * t1044;
+    let t1141 = 0.5 * t551 - 0.5 * t437 - 0.5 * t868 - 0.5 * t869 + 0.5 * t870
+        + 0.5 * t894;
+    let t1142 = 0.5 * t902 - 0.5 * t681 + 0.5 * t903 + 0.5 * t905 - 0.5 * t906
+        - 0.5 * t929 - 0.5 * t930 - 0.5 * t931;
+    let t1143 = 0.5 * t772 + 0.5 * t831 + 0.5 * t913 + 0.5 * t915 + 0.5 * t916
+        - 0.5 * t963 - 0.5 * t964;
+    let t1144 = 0.5 * t487 - 0.5 * t463 + 0.5 * t1047 + 0.5 * t1048;
+    let t1145 = 0.5 * t532 - 0.5 * t500 + 0.5 * t1049 + 0.5 * t1050;
+    let t1146 = 0.5 * t629 + 0.5 * t631;
+    let t1147 = 0.5 * t692 + 0.5 * t784;
+    let t1148 = 0.5 * t525 - 0.5 * t495 + 0.5 * t719 + 0.5 * t826;
+    let t1149 = 0.5 * t918 - 0.5 * t817 - 0.5 * t818 - 0.5 * t819 - 0.5 * t820
+        - 0.5 * t821 - 0.5 * t919;
+    let t1150 = 0.5 * t920 - 0.5 * t852 - 0.5 * t855 - 0.5 * t856;
+    let t1151 = 0.5 * t922 - 0.5 * t875 - 0.5 * t879 + 0.5 * t923;
+    let t1152 = 0.5 * t927 - 0.5 * t901 - 0.5 * t907 + 0.5 * t932;
+    let t1153 = 0.5 * t945 + 0.5 * t951 - 0.5 * t971 - 0.5 * t977;
+    let t1154 = 0.5 * t1033 - 0.5 * t484 - 0.5 * t1009 - 0.5 * t1010;
+    let t1155 = 0.5 * t1034 - 0.5 * t1019 - 0.5 * t1020 - 0.5 * t1021 + 0.5 * t1035;
+    let t1156 = 0.5 * t1036 - 0.5 * t1028 - 0.5 * t1029 + 0.5 * t1037;
+    let t1157 = 0.5 * t1038 + 0.5 * t1039 - 0.5 * t1045 - 0.5 * t1046;
+    let t1158 = 0.5 * t554 - 0.5 * t471 - 0.5 * t876 - 0.5 * t877 - 0.5 * t878;
+    let t1159 = 0.5 * t681 - 0.5 * t902 - 0.5 * t903 - 0.5 * t905 + 0.5 * t906
+        + 0.5 * t929 + 0.5 * t930 + 0.5 * t931;
+    let t1160 = 0.5 * t948 + 0.5 * t949 + 0.5 * t950 - 0.5 * t974 - 0.5 * t975
+        + 0.5 * t976;
+    let t1161 = 0.5 * t463 - 0.5 * t487 - 0.5 * t1047 - 0.5 * t1048;
+    let t1162 = 0.5 * t739 + 0.5 * t1051 - 0.5 * t1052 - 0.5 * t1053;
+    let t1163 = 0.5 * t495 - 0.5 * t525 + 0.5 * t719 + 0.5 * t826;
+    let t1164 = 0.5 * t694 - t686 + 0.5 * t702;
+    let t1165 = 0.5 * t952 - 0.5 * t837 - 0.5 * t838 - 0.5 * t839 - 0.5 * t840
+        - 0.5 * t841 - 0.5 * t953;
+    let t1166 = 0.5 * t954 - 0.5 * t857 - 0.5 * t858 - 0.5 * t859;
+    let t1167 = 0.5 * t956 - 0.5 * t883 - 0.5 * t887 + 0.5 * t957;
+    let t1168 = 0.5 * t961 - 0.5 * t911 - 0.5 * t917 + 0.5 * t965;
+    let t1169 = 0.5 * t971 - 0.5 * t945 - 0.5 * t951 + 0.5 * t977;
+    let t1170 = 0.5 * t1040 - 0.5 * t522 - 0.5 * t1011 - 0.5 * t1012;
+    let t1171 = 0.5 * t1041 - 0.5 * t1022 - 0.5 * t1023 - 0.5 * t1024 + 0.5 * t1042;
+    let t1172 = 0.5 * t1043 - 0.5 * t1031 - 0.5 * t1032 + 0.5 * t1044;
+    let t1173 = 0.5 * t1045 - 0.5 * t1038 - 0.5 * t1039 + 0.5 * t1046;
+    let t1174 = 0.5 * t561 - 0.5 * t512 - 0.5 * t884 - 0.5 * t885 - 0.5 * t886;
+    let t1175 = 0.5 * t963 - 0.5 * t772 - 0.5 * t831 - 0.5 * t913 - 0.5 * t915
+        - 0.5 * t916 + 0.5 * t964;
+    let t1176 = 0.5 * t974 - 0.5 * t948 - 0.5 * t949 - 0.5 * t950 + 0.5 * t975
+        - 0.5 * t976;
+    let t1177 = 0.5 * t500 - 0.5 * t532 - 0.5 * t1049 - 0.5 * t1050;
+    let t1178 = 0.5 * t1052 - 0.5 * t739 - 0.5 * t1051 + 0.5 * t1053;
+    let t1179 = 0.5 * t525 - 0.5 * t495 - 0.5 * t719 - 0.5 * t826;
+    [
+        (dq2 * t1054 + 0.5 * dq3 * t1 * t573 + dq4 * t1055 + dq5 * t1056 + dq6 * t1057
+            + dq7 * t1058) * v[0]
+            + (dq1 * t1054
+                + dq2
+                    * (t3 * (t0 * t372 - t1 * t387)
+                        + t7
+                            * (t9 * (t0 * t394 - t1 * t2 * t391) - t1 * t2 * t400
+                                + t0 * t404) + t6 * (t0 * t261 - t1 * t2 * t344)
+                        - t1 * (p.m2 * p.c2y * p.c2z - p.i2yz + t2 * t347)
+                        + t0
+                            * (t87 - p.i2xz - p.i3xy + p.m2 * p.c2x * p.c2z + t121 + t263
+                                - t264)) + dq3 * t1059 + dq4 * t1060 + dq5 * t1061
+                + dq6 * t1062 + dq7 * t1063) * v[1]
+            + (0.5 * t1064 + dq2 * t1059
+                + dq3
+                    * (t1 * t5 * (t2 * t405 - t3 * t320) + t1 * (t2 * t409 - t3 * t330))
+                + dq4 * t1065 + dq5 * t1066 + dq6 * t1067 + dq7 * t1068) * v[2]
+            + (dq1 * t1055 + dq2 * t1060 + dq3 * t1065
+                + dq4
+                    * (t1
+                        * (t7 * (t2 * t790 + t3 * t863) + t3 * t864
+                            + t2 * (t118 - t346 + t791)) + t0 * t865) + dq5 * t1069
+                + dq6 * t1070 + dq7 * t1071) * v[3]
+            + (dq1 * t1056 + dq2 * t1061 + dq3 * t1066 + dq4 * t1069
+                + dq5
+                    * (t1
+                        * (t2
+                            * (t408
+                                + t9
+                                    * (t4 * t613 - p.o3y * t7 * t61 - p.o5x * t5 * t7 * t71)
+                                + t4 * (t615 - t614) + t5 * t896 - t7 * t438) + t3 * t897)
+                        + t0 * t899) + dq6 * t1072 + dq7 * t1073) * v[4]
+            + (dq1 * t1057 + dq2 * t1062 + dq3 * t1067 + dq4 * t1070 + dq5 * t1072
+                + dq6
+                    * (t1
+                        * (t2
+                            * (t4 * (t652 + t7 * (t872 - t873 + t933)) + t5 * t934
+                                + t7 * (t339 - t291)) + t3 * t935) + t0 * t940)
+                + dq7 * t1074) * v[5]
+            + (dq1 * t1058 + dq2 * t1063 + dq3 * t1068 + dq4 * t1071 + dq5 * t1073
+                + dq6 * t1074
+                + dq7
+                    * (t1
+                        * (t2
+                            * (p.o3y * p.m7 * t6 * t48
+                                + t4 * (t6 * t978 + t7 * (t10 * t503 - t11 * t502))
+                                + t5 * t979 + p.o3y * p.m7 * t7 * t8 * t513) + t3 * t980)
+                        + t0 * t983)) * v[6],
+        (dq1 * (-0.5 * t571 - 0.5 * t572) + dq3 * t1075 + dq4 * t1076 + dq5 * t1077
+            + dq6 * t1078 + dq7 * t1079) * v[0]
+            + (dq3 * t1080 + dq4 * t1081 + dq5 * t1082 + dq6 * t1083 + dq7 * t1084)
+                * v[1]
+            + (dq1 * t1075 + dq2 * t1080 + dq3 * (t2 * t387 - t349) + dq4 * t1085
+                + dq5 * t1086 + dq6 * t1087 + dq7 * t1088) * v[2]
+            + (dq1 * t1076 + dq2 * t1081 + dq3 * t1085
+                + dq4
+                    * (t7 * (t3 * t580 + t2 * t863) + t2 * t864
+                        + t3 * (t104 - t430 + t582)) + dq5 * t1089 + dq6 * t1090
+                + dq7 * t1091) * v[3]
+            + (dq1 * t1077 + dq2 * t1082 + dq3 * t1086 + dq4 * t1089
+                + dq5
+                    * (t3
+                        * (t801
+                            + t9 * (t4 * t599 - p.o3y * t7 * t71 - p.o5x * t5 * t7 * t61)
+                            + t4 * t898 + t5 * (p.o5x * t6 * t54 - t7 * t552)
+                            - t7 * t399) + t2 * t897) + dq6 * t1092 + dq7 * t1093) * v[4]
+            + (dq1 * t1078 + dq2 * t1083 + dq3 * t1087 + dq4 * t1090 + dq5 * t1092
+                + dq6
+                    * (t2 * t935
+                        + t3
+                            * (t4 * t939 + t5 * (t8 * t556 - t9 * t558)
+                                + t7 * (t290 - t340))) + dq7 * t1094) * v[5]
+            + (dq1 * t1079 + dq2 * t1084 + dq3 * t1088 + dq4 * t1091 + dq5 * t1093
+                + dq6 * t1094
+                + dq7
+                    * (t3
+                        * (p.o3y * p.m7 * t6 * t66 + t4 * t982
+                            + t5
+                                * (t757 + p.o5x * p.m7 * t6 * t48
+                                    + t8 * (t783 + p.o7x * p.m7 * t48))
+                            + p.o3y * p.m7 * t7 * t8 * t123) + t2 * t980)) * v[6],
+        (dq2 * t1095 - 0.5 * t1064 + dq4 * t1096 + dq5 * t1097 + dq6 * t1098
+            + dq7 * t1099) * v[0]
+            + (dq1 * t1095 + dq2 * (-0.5 * t984 - 0.5 * t985) + dq4 * t1100 + dq5 * t1101
+                + dq6 * t1102 + dq7 * t1103) * v[1]
+            + (dq4 * t1104 + dq5 * t1105 + dq6 * t1106 + dq7 * t1107) * v[2]
+            + (dq1 * t1096 + dq2 * t1100 + dq3 * t1104 + dq4 * t865 + dq5 * t1108
+                + dq6 * t1109 + dq7 * t1110) * v[3]
+            + (dq1 * t1097 + dq2 * t1101 + dq3 * t1105 + dq4 * t1108 + dq5 * t899
+                + dq6 * t1111 + dq7 * t1112) * v[4]
+            + (dq1 * t1098 + dq2 * t1102 + dq3 * t1106 + dq4 * t1109 + dq5 * t1111
+                + dq6 * t940 + dq7 * t1113) * v[5]
+            + (dq1 * t1099 + dq2 * t1103 + dq3 * t1107 + dq4 * t1110 + dq5 * t1112
+                + dq6 * t1113 + dq7 * t983) * v[6],
+        (dq1 * (t577 - 0.5 * t574 - 0.5 * t576 - 0.5 * t590 + t591) + dq2 * t1114
+            + dq3 * t1115 + dq5 * t1116 + dq6 * t1117 + dq7 * t1118) * v[0]
+            + (dq1 * t1114 + dq2 * (t988 - 0.5 * t986 - 0.5 * t987 - t989) + dq3 * t1119
+                + dq5 * t1120 + dq6 * t1121 + dq7 * t1122) * v[1]
+            + (dq1 * t1115 + dq2 * t1119 + dq3 * (t577 - 0.5 * t574 - 0.5 * t576 + t591)
+                + dq5 * t1123 + dq6 * t1124 + dq7 * t1125) * v[2]
+            + (dq5 * t1126 + dq6 * t1127 + dq7 * t1128) * v[3]
+            + (dq1 * t1116 + dq2 * t1120 + dq3 * t1123 + dq4 * t1126
+                + dq5 * (t6 * t359 - t7 * t366) + dq6 * t1129 + dq7 * t1130) * v[4]
+            + (dq1 * t1117 + dq2 * t1121 + dq3 * t1124 + dq4 * t1127 + dq5 * t1129
+                + dq6 * (t205 + t655 - t656 + t6 * t938) + dq7 * t1131) * v[5]
+            + (dq1 * t1118 + dq2 * t1122 + dq3 * t1125 + dq4 * t1128 + dq5 * t1130
+                + dq6 * t1131 + dq7 * (t7 * t978 + t6 * t981 + p.o5x * p.m7 * t9 * t123))
+                * v[6],
+        (dq1 * (t605 - t113 - 0.5 * t604 - 0.5 * t625 - t627 + t628) + dq2 * t1132
+            + dq3 * t1133 + dq4 * t1134 + dq6 * t1135 + dq7 * t1136) * v[0]
+            + (dq1 * t1132
+                + dq2
+                    * (t992 - t595 - 0.5 * t606 - 0.5 * t990 - 0.5 * t991 + t993 + t994)
+                + dq3 * t1137 + dq4 * t1138 + dq6 * t1139 + dq7 * t1140) * v[1]
+            + (dq1 * t1133 + dq2 * t1137 + dq3 * (t605 - t113 - 0.5 * t604 - t627 + t628)
+                + dq4 * t1141 + dq6 * t1142 + dq7 * t1143) * v[2]
+            + (dq1 * t1134 + dq2 * t1138 + dq3 * t1141
+                + dq4 * (t994 - t595 - 0.5 * t606 - 0.5 * t609) + dq6 * t1144
+                + dq7 * t1145) * v[3] + (dq6 * t1146 + dq7 * t1147) * v[4]
+            + (dq1 * t1135 + dq2 * t1139 + dq3 * t1142 + dq4 * t1144 + dq5 * t1146
+                + dq6 * t811 + dq7 * t1148) * v[5]
+            + (dq1 * t1136 + dq2 * t1140 + dq3 * t1143 + dq4 * t1145 + dq5 * t1147
+                + dq6 * t1148 + dq7 * (t711 + p.o7x * p.m7 * t8 * t66)) * v[6],
+        (dq1 * (t682 - 0.5 * t631 - 0.5 * t648 - 0.5 * t649 - 0.5 * t680 + t683)
+            + dq2 * t1149 + dq3 * t1150 + dq4 * t1151 + dq5 * t1152 + dq7 * t1153) * v[0]
+            + (dq1 * t1149
+                + dq2
+                    * (t937 - 0.5 * t653 - t936 - 0.5 * t995 - t996 - t997 - t998 - t999)
+                + dq3 * t1154 + dq4 * t1155 + dq5 * t1156 + dq7 * t1157) * v[1]
+            + (dq1 * t1150 + dq2 * t1154
+                + dq3 * (t682 - 0.5 * t631 - 0.5 * t648 - 0.5 * t649 + t683)
+                + dq4 * t1158 + dq5 * t1159 + dq7 * t1160) * v[2]
+            + (dq1 * t1151 + dq2 * t1155 + dq3 * t1158
+                + dq4 * (t937 - 0.5 * t653 - t936 - t998 - t999) + dq5 * t1161
+                + dq7 * t1162) * v[3]
+            + (dq1 * t1152 + dq2 * t1156 + dq3 * t1159 + dq4 * t1161
+                + dq5 * (-0.5 * t629 - 0.5 * t631) + dq7 * t1163) * v[4]
+            + dq7 * t1164 * v[5]
+            + (dq1 * t1153 + dq2 * t1157 + dq3 * t1160 + dq4 * t1162 + dq5 * t1163
+                + dq6 * t1164 + dq7 * t699) * v[6],
+        (dq1 * (-0.5 * t692 - 0.5 * t724 - 0.5 * t780 - t781 - t782 - t783 - 0.5 * t784)
+            + dq2 * t1165 + dq3 * t1166 + dq4 * t1167 + dq5 * t1168 + dq6 * t1169) * v[0]
+            + (dq1 * t1165
+                + dq2
+                    * (t686 - 0.5 * t694 + t709 + t881 - 0.5 * t1000 - 0.5 * t1001
+                        - t1002 - t1003 - 0.5 * t1004) + dq3 * t1170 + dq4 * t1171
+                + dq5 * t1172 + dq6 * t1173) * v[1]
+            + (dq1 * t1166 + dq2 * t1170
+                + dq3 * (-0.5 * t692 - 0.5 * t724 - t781 - t782 - t783 - 0.5 * t784)
+                + dq4 * t1174 + dq5 * t1175 + dq6 * t1176) * v[2]
+            + (dq1 * t1167 + dq2 * t1171 + dq3 * t1174
+                + dq4 * (t686 - 0.5 * t694 + t709 - 0.5 * t753 + t881 - 0.5 * t1004)
+                + dq5 * t1177 + dq6 * t1178) * v[3]
+            + (dq1 * t1168 + dq2 * t1172 + dq3 * t1175 + dq4 * t1177
+                + dq5 * (-0.5 * t692 - 0.5 * t784) + dq6 * t1179) * v[4]
+            + (dq1 * t1169 + dq2 * t1173 + dq3 * t1176 + dq4 * t1178 + dq5 * t1179
+                + dq6 * (t686 - 0.5 * t694 - 0.5 * t702)) * v[5],
+    ]
+}
+/// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
+pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
+    let q2 = q[1];
+    let q3 = q[2];
+    let q4 = q[3];
+    let q5 = q[4];
+    let q6 = q[5];
+    let q7 = q[6];
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = q7.cos();
+    let t11 = q7.sin();
+    let t12 = p.o7x * t9;
+    let t13 = p.c2y * p.c2y;
+    let t14 = p.c2x * p.c2x;
+    let t15 = p.c3y * p.c3y;
+    let t16 = p.c3x * p.c3x;
+    let t17 = p.m3 * (t15 + t16);
+    let t18 = p.o4x * t4;
+    let t19 = p.o3y * t4;
+    let t20 = p.o4x * t5;
+    let t21 = p.c4y * p.c4y;
+    let t22 = p.c4x * p.c4x;
+    let t23 = p.c5x * t6;
+    let t24 = p.c5y * p.c5y;
+    let t25 = p.c5x * p.c5x;
+    let t26 = p.m5 * (t24 + t25);
+    let t27 = p.o5x * t6 * t8;
+    let t28 = p.o5y * t9;
+    let t29 = p.o5y * t8;
+    let t30 = p.c6y * p.c6y;
+    let t31 = p.c6x * p.c6x;
+    let t32 = p.m6 * (t30 + t31);
+    let t33 = p.o7x * t10;
+    let t34 = p.c7x * t10;
+    let t35 = p.c7y * t11;
+    let t36 = p.c7y * p.c7y;
+    let t37 = p.c7x * p.c7x;
+    let t38 = p.c7z * p.c7z;
+    let t39 = p.i7zz + p.m7 * (t36 + t37);
+    let t40 = p.m6 * p.c6x * p.c6y;
+    let t41 = p.m5 * (t25 - t24);
+    let t42 = p.c6z * p.c6z;
+    let t43 = p.m6 * (t31 - t42);
+    let t44 = p.m7 * p.c7y * (-p.c7x - t33);
+    let t45 = p.m6 * p.c6x * p.c6z;
+    let t46 = p.c7x * t11;
+    let t47 = p.c7y * t10;
+    let t48 = -t46 - t47;
+    let t49 = p.m6 * p.c6y * p.c6z;
+    let t50 = p.m5 * p.c5x * p.c5y;
+    let t51 = p.m5 * p.c5y;
+    let t52 = p.m6 * p.c6z;
+    let t53 = p.m7 * t48 + t51 - t52;
+    let t54 = p.o5x * t53;
+    let t55 = p.o5x * (-p.o5x - 2.0 * t23);
+    let t56 = p.o5y * (p.o5y + 2.0 * p.c5z);
+    let t57 = p.c5z * p.c5z;
+    let t58 = p.m6 * p.c6y;
+    let t59 = p.m7 * p.c7z;
+    let t60 = t58 - t59;
+    let t61 = p.o5y * t60;
+    let t62 = p.m6 * p.c6x;
+    let t63 = p.m7 * (t35 - p.o7x - t34) - t62;
+    let t64 = p.o5x * t63;
+    let t65 = t46 + t47;
+    let t66 = p.o5y * t53;
+    let t67 = p.m5 * p.c5y * p.c5z;
+    let t68 = -p.m5 - p.m6 - p.m7;
+    let t69 = p.o5y * t68;
+    let t70 = t59 - t58;
+    let t71 = p.m5 * p.c5z;
+    let t72 = p.m4 * p.c4x * p.c4y;
+    let t73 = p.m4 * p.c4y;
+    let t74 = p.m5 * (t24 - t25);
+    let t75 = p.m6 * (t42 - t31);
+    let t76 = p.m7 * p.c7y * (p.c7x + t33);
+    let t77 = t52 - t51 + p.m7 * t65;
+    let t78 = p.o4x * t4 * t77;
+    let t79 = p.o5x * t77;
+    let t80 = p.m4 * p.c4x;
+    let t81 = p.c4z * p.c4z;
+    let t82 = p.o5y * t77;
+    let t83 = p.o5x * t4 * t53;
+    let t84 = p.m4 * p.c4x * p.c4z;
+    let t85 = p.m3 * p.c3x * p.c3y;
+    let t86 = p.o5y * (-p.o5y - 2.0 * p.c5z);
+    let t87 = p.o5y * t70;
+    let t88 = t62 + p.m7 * (p.o7x + t34 - t35);
+    let t89 = p.o5x * t88;
+    let t90 = p.m5 + p.m6 + p.m7;
+    let t91 = p.o5y * t90;
+    let t92 = p.o4x * t4 * t53;
+    let t93 = p.o5x * p.o5x;
+    let t94 = p.o5y * p.o5y;
+    let t95 = p.o3y * p.o3y;
+    let t96 = p.o4x * p.o4x;
+    let t97 = p.o3y * (p.o3y - 2.0 * p.c3z);
+    let t98 = p.c3z * p.c3z;
+    let t99 = p.o3y * t4 * t60;
+    let t100 = p.o3y * (p.m3 * p.c3y - p.m4 * p.c4z);
+    let t101 = p.m4 * p.c4y * p.c4z;
+    let t102 = t101 - p.i4yz;
+    let t103 = t4 * t102;
+    let t104 = p.m3 * p.c3y * p.c3z;
+    let t105 = p.o7x * (p.o7x + 2.0 * t34 - 2.0 * t35);
+    let t106 = p.m6 * (t31 + t42);
+    let t107 = p.o5x * t4 * t77;
+    let t108 = p.o3y * t4 * t70;
+    let t109 = p.o5x * t60;
+    let t110 = p.o3y * t70;
+    let t111 = p.o5x * t70;
+    let t112 = p.o4x * t70;
+    let t113 = t19 - p.o5y + t20;
+    let t114 = p.i4yz - t101;
+    let t115 = t5 * t114;
+    let t116 = p.o5x * t6 * t70;
+    let t117 = p.o5x - p.o3y * t5 + t18;
+    let t118 = t5 * t102;
+    let t119 = p.o5x * t6 * t60;
+    let t120 = p.m7 * (t36 + t37 + t105);
+    let t121 = t35 - t34;
+    let t122 = p.i7yy - p.i7xx + p.m7 * (t37 - t36);
+    let t123 = t11 * t122;
+    let t124 = p.m7 * p.c7x * p.c7y;
+    let t125 = t124 - p.i7xy;
+    let t126 = t10 * t125;
+    let t127 = p.o7x * p.m7 * p.c7y;
+    let t128 = t11 * (t123 + 2.0 * t126 + 2.0 * t127);
+    let t129 = p.o7x * (-p.o7x - 2.0 * t34);
+    let t130 = p.i6xx - p.i6yy + p.i7xx - p.i7zz + p.m6 * (t30 - t31) + t128
+        + p.m7 * (t38 - t37 + t129);
+    let t131 = t9 * t130;
+    let t132 = p.m7 * p.c7x * p.c7z;
+    let t133 = t132 - p.i7xz;
+    let t134 = t10 * t133;
+    let t135 = p.m7 * p.c7y * p.c7z;
+    let t136 = p.i7yz - t135;
+    let t137 = t11 * t136;
+    let t138 = p.o7x * p.m7 * p.c7z;
+    let t139 = p.i6xy - t40 + t134 + t137 + t138;
+    let t140 = t8 * t139;
+    let t141 = t131 + 2.0 * t140;
+    let t142 = t9 * t141;
+    let t143 = p.i7xx - p.i7yy + p.m7 * (t36 - t37);
+    let t144 = t11 * t143;
+    let t145 = p.i7xy - t124;
+    let t146 = t10 * t145;
+    let t147 = t11 * (t144 - t127 + 2.0 * t146);
+    let t148 = p.o7x * (p.o7x + 2.0 * t34);
+    let t149 = p.m7 * (t37 - t36 + t148);
+    let t150 = p.i5yy - p.i5xx - p.i6xx + p.i6zz - p.i7xx + p.i7yy + t41 + t43 + t142
+        + 2.0 * t147 + t149;
+    let t151 = t7 * t150;
+    let t152 = t10 * t143;
+    let t153 = t11 * t125;
+    let t154 = p.o7x * p.m7 * p.c7x;
+    let t155 = p.i6xz + p.i7xy + t44 - t45 + t11 * (t152 + 2.0 * t153 - t154);
+    let t156 = t8 * t155;
+    let t157 = t10 * t136;
+    let t158 = p.i7xz - t132;
+    let t159 = t11 * t158;
+    let t160 = t49 - p.i6yz + t157 + t159;
+    let t161 = t9 * t160;
+    let t162 = t50 - p.i5xy + t156 + t161;
+    let t163 = t6 * t162;
+    let t164 = t11 * (t144 - 2.0 * t127 + 2.0 * t146);
+    let t165 = p.i6yy - p.i6xx - p.i7xx + p.i7zz + p.m6 * (t31 - t30) + t164
+        + p.m7 * (t37 - t38 + t148);
+    let t166 = t9 * t165;
+    let t167 = t10 * t158;
+    let t168 = t135 - p.i7yz;
+    let t169 = t11 * t168;
+    let t170 = t40 - p.i6xy - t138 + t167 + t169;
+    let t171 = t8 * t170;
+    let t172 = p.o5y * t88;
+    let t173 = t11 * (t123 + 2.0 * t126 + 2.0 * p.m7 * p.c7y * (p.o7x + t27));
+    let t174 = p.m7 * (-p.o7x - t34) - t62;
+    let t175 = t8 * (t61 + p.o5x * t6 * t174);
+    let t176 = p.i4xx - p.i4yy + p.i5xx - p.i5zz + p.i6xx - p.i6yy + p.i7xx - p.i7zz
+        + p.m5 * (t55 - t25 + t56 + t57) + p.m4 * (t21 - t22)
+        + t7 * (2.0 * t54 + t151 + 2.0 * t163)
+        + 2.0 * t9 * (t119 + t166 + 2.0 * t171 + t172) + t173 + 2.0 * t175
+        + p.m7 * (t38 - t37 - t93 + t94 + t129) + p.m6 * (t30 - t31 - t93 + t94);
+    let t177 = t8 * t130;
+    let t178 = t9 * t170;
+    let t179 = t61 + t177 + 2.0 * t178;
+    let t180 = t6 * t179;
+    let t181 = t7 * t155;
+    let t182 = p.o5y * t63;
+    let t183 = p.o5y * t8 * t63;
+    let t184 = p.m5 * p.c5x * (-p.o5y - p.c5z);
+    let t185 = p.i5xz + p.i6xy - t40 + t134 + t137 + t138 + t183 + t184;
+    let t186 = t6 * t185;
+    let t187 = t10 * t168;
+    let t188 = t11 * t133;
+    let t189 = p.i6yz - t49 + t187 + t188;
+    let t190 = t8 * t189;
+    let t191 = t7 * (t66 - p.i5yz + t67 + t190);
+    let t192 = p.o5x * t8 * t70;
+    let t193 = p.o5x * (t69 - t71);
+    let t194 = p.i4xy - t72 + t9 * (t64 + t180 + t181) + t186 + t191 + t192 + t193;
+    let t195 = p.o4x * t9 * t63;
+    let t196 = p.o4x * t8 * t70;
+    let t197 = t69 - t71 - t73;
+    let t198 = p.o4x * t197;
+    let t199 = t5 * t176 + 2.0 * t4 * t194 + 2.0 * t195 + 2.0 * t196 + 2.0 * t198;
+    let t200 = t5 * t199;
+    let t201 = t166 + 2.0 * t171;
+    let t202 = t11 * (t123 + 2.0 * t126 + t127);
+    let t203 = p.m7 * (t36 - t37 + t129);
+    let t204 = p.i5xx - p.i5yy + p.i6xx - p.i6zz + p.i7xx - p.i7yy + t74 + t75
+        + t9 * t201 + 2.0 * t202 + t203;
+    let t205 = t7 * t204;
+    let t206 = t10 * t122;
+    let t207 = t11 * t145;
+    let t208 = t45 - p.i6xz - p.i7xy + t76 + t11 * (t154 + t206 + 2.0 * t207);
+    let t209 = t8 * t208;
+    let t210 = t9 * t189;
+    let t211 = p.i5xy - t50 + t209 + t210;
+    let t212 = t6 * t211;
+    let t213 = t9 * (t131 + 2.0 * t140 + 2.0 * t6 * (t111 + p.o4x * t4 * t70));
+    let t214 = p.o4x * t4 * t88;
+    let t215 = p.o5x * t90;
+    let t216 = t80 + t215;
+    let t217 = p.o4x * t216;
+    let t218 = p.i3yy - p.i3xx - p.i4xx + p.i4zz - p.i5xx + p.i5yy - p.i6xx + p.i6zz
+        - p.i7xx + p.i7yy + p.m3 * (t16 - t15) + 2.0 * t147 + t200
+        + 2.0 * t7 * (t78 + t79 + t205 + 2.0 * t212) + t213
+        + 2.0 * t6 * (t8 * (t89 + t214) + p.m5 * p.c5x * (p.o5x + t18))
+        + 2.0 * p.o4x * t4 * t216 + p.m7 * (t37 - t36 + t93 + t96 + t148)
+        + p.m5 * (t25 - t24 + t93 + t96) + p.m6 * (t31 - t42 + t93 + t96)
+        + p.m4 * (t22 - t81 + t96);
+    let t219 = p.o5x * t8 * t88;
+    let t220 = p.o5x * t9 * t70;
+    let t221 = p.o5x * p.m5 * p.c5x;
+    let t222 = t6 * t150 + 2.0 * t7 * t211 + t219 + t220 + t221;
+    let t223 = t4 * t222;
+    let t224 = p.i5xz + p.i6xy - t40 + t134 + t137 + t138 + t183 + t184 + t9 * t179;
+    let t225 = t5 * t224;
+    let t226 = p.o4x * t8 * t88;
+    let t227 = p.o4x * t9 * t70;
+    let t228 = p.o4x * p.m5 * p.c5x;
+    let t229 = t9 * t208;
+    let t230 = t8 * t160;
+    let t231 = p.i5yz - t67 + t82 + t229 + t230;
+    let t232 = t5 * t231;
+    let t233 = p.o4x * t53 + t83 + t232;
+    let t234 = p.i4xz - p.i5xy + t50 - t84 + t156 + t161;
+    let t235 = t4 * t234;
+    let t236 = p.o4x * p.m4 * p.c4z;
+    let t237 = t7 * (2.0 * t79 + t205 + 2.0 * t212);
+    let t238 = t62 + p.m7 * (p.o7x + t34);
+    let t239 = p.i4yy - p.i4xx - p.i5xx + p.i5zz - p.i6xx + p.i6yy - p.i7xx + p.i7zz
+        + p.m5 * (t25 - t57 + p.o5x * (p.o5x + 2.0 * t23) + t86) + p.m4 * (t22 - t21)
+        + t237 + 2.0 * t9 * (t116 + t131 + 2.0 * t140 + t182)
+        + t11 * (t144 + 2.0 * t146 + 2.0 * p.m7 * p.c7y * (-p.o7x - t27))
+        + 2.0 * t8 * (t87 + p.o5x * t6 * t238) + p.m7 * (t37 - t38 + t93 - t94 + t148)
+        + p.m6 * (t31 - t30 + t93 - t94);
+    let t240 = t5 * t239;
+    let t241 = t8 * t165;
+    let t242 = t9 * t139;
+    let t243 = t87 + t241 + 2.0 * t242;
+    let t244 = t6 * t243;
+    let t245 = t7 * t208;
+    let t246 = p.o5y * t8 * t88;
+    let t247 = p.m5 * p.c5x * (p.o5y + p.c5z);
+    let t248 = t6 * (t40 - p.i5xz - p.i6xy - t138 + t167 + t169 + t246 + t247);
+    let t249 = t7 * (p.i5yz - t67 + t82 + t230);
+    let t250 = p.o5x * t8 * t60;
+    let t251 = p.o5x * (t71 + t91);
+    let t252 = t72 - p.i4xy + t9 * (t89 + t244 + t245) + t248 + t249 + t250 + t251;
+    let t253 = t4 * t252;
+    let t254 = p.o3y * t8 * t63;
+    let t255 = p.o3y * p.m5 * p.c5x;
+    let t256 = t6 * (t254 + p.o3y * t9 * t60 - t255);
+    let t257 = p.o3y * t7 * t53;
+    let t258 = p.o4x * t9 * t88;
+    let t259 = p.o4x * t8 * t60;
+    let t260 = t71 + t73 + t91;
+    let t261 = p.o4x * t260;
+    let t262 = p.o5x * t68;
+    let t263 = t262 - t80;
+    let t264 = p.o3y * t263;
+    let t265 = p.o3y * t197;
+    let t266 = p.m5 * p.c5x * t6;
+    let t267 = t262 - t80 - t266;
+    let t268 = t6 * (t226 + t227 + t228);
+    let t269 = p.o4x * t7 * t77;
+    let t270 = p.o3y * t9 * t88;
+    let t271 = p.o3y * t8 * t60;
+    let t272 = p.o3y * t260;
+    let t273 = t217 + t4 * t239 + 2.0 * t5 * t194 + t268 + t269 + t270 + t271 + t272;
+    let t274 = t9 * (t89 + t214 + t245 + t6 * (t87 + t99 + t241 + 2.0 * t242));
+    let t275 = t4 * (t257 + t261 + t8 * (p.o4x * t60 + p.o3y * t6 * t63) + p.o3y * t267);
+    let t276 = p.m3 * p.c3x;
+    let t277 = p.o3y * (p.o4x * (-p.m4 - p.m5 - p.m6 - p.m7) - t276);
+    let t278 = p.m3 * p.c3x * p.c3z;
+    let t279 = p.o5x * t8 * t63;
+    let t280 = p.o5x * t9 * t60;
+    let t281 = t6 * t204 - t221 + 2.0 * t7 * t162 + t279 + t280;
+    let t282 = p.o3y * t8 * t88;
+    let t283 = p.o3y * t9 * t70;
+    let t284 = t255 + t282 + t283;
+    let t285 = p.o3y * t53 + p.o5x * t5 * t77 + t4 * t231;
+    let t286 = p.i5xy - p.i4xz - t50 + t84 + t209 + t210;
+    let t287 = t5 * t286;
+    let t288 = p.i3yz + t100 + t103 - t104
+        + t7 * (t255 + t5 * t281 + t4 * t224 + t282 + t283) + t6 * t285 + t287;
+    let t289 = t6 * (t226 + t228);
+    let t290 = t4 * (t217 + t269 + t289);
+    let t291 = t6 * (t219 + t221);
+    let t292 = p.o5x * t7 * t77;
+    let t293 = p.m7 * (t36 + t37 + t93 + t96 + t105);
+    let t294 = p.m5 * (t24 + t25 + t93 + t96);
+    let t295 = p.m6 * (t31 + t42 + t93 + t96);
+    let t296 = p.m4 * (t22 + t81 + t96);
+    let t297 = t4 * t281;
+    let t298 = t40 - p.i5xz - p.i6xy - t138 + t167 + t169 + t246 + t247 + t9 * t243;
+    let t299 = t5 * t298;
+    let t300 = p.o4x * t8 * t63;
+    let t301 = p.o4x * t9 * t60;
+    let t302 = t9 * t155;
+    let t303 = t66 - p.i5yz + t67 + t190 + t302;
+    let t304 = t5 * t303;
+    let t305 = t4 * t286;
+    let t306 = p.i3xy - t85 + t115 + t236 + t7 * (t297 - t228 + t299 + t300 + t301)
+        + t6 * (p.o4x * t77 + t107 + t304) + t305;
+    let t307 = t6 * (t300 - t228 + t301);
+    let t308 = p.o3y * t9 * t63;
+    let t309 = p.o3y * t8 * t70;
+    let t310 = p.o4x * t263;
+    let t311 = p.o4x * t4 * t63;
+    let t312 = p.o3y * t7 * t77;
+    let t313 = p.i3xz + p.i4xy - t72 + t186 + t191 + t192 + t193 - t278
+        + t5
+            * (t265 + t4 * t176 + 2.0 * t5 * t252 + t307 + p.o4x * t7 * t53 + t308 + t309
+                + t310)
+        + t9 * (t64 + t181 + t6 * (t61 + t108 + t177 + 2.0 * t178) + t311)
+        + t4
+            * (t198 + t8 * (t112 + p.o3y * t6 * t88) + t312
+                + p.o3y * (t80 + t215 + t266))
+        + p.o3y * (t276 + p.o4x * (p.m4 + p.m5 + p.m6 + p.m7));
+    let t314 = t7 * t160;
+    let t315 = t3 * (t1 * (t2 * t218 + 2.0 * t3 * t306) + t0 * t313)
+        + t7
+            * (t9
+                * (t0 * t2 * (t110 + t5 * (t109 + t6 * t201 + 2.0 * t314) + t4 * t179)
+                    + t1
+                        * (t112 + t4 * (t111 + t6 * t141 + 2.0 * t7 * t189) + t5 * t179))
+                + t0 * t2
+                    * (t255 + t282
+                        + t5
+                            * (t6
+                                * (p.i5xx - p.i5yy + p.i6xx - p.i6zz + p.i7xx - p.i7yy + t74
+                                    + t75 + 2.0 * t202 + t203) - t221 + t8 * (t64 + 2.0 * t181)
+                                + 2.0 * t7 * (t50 - p.i5xy)) + t4 * t185)
+                + t1
+                    * (t226 + t228
+                        + t4
+                            * (t221
+                                + t6
+                                    * (p.i5yy - p.i5xx - p.i6xx + p.i6zz - p.i7xx + p.i7yy + t41
+                                        + t43 + 2.0 * t147 + t149) + t8 * (t89 + 2.0 * t245)
+                                + 2.0 * t7 * (p.i5xy - t50)) + t5 * t185))
+        + t6 * (t0 * t2 * t285 + t1 * t233)
+        + t0
+            * (p.m2 * p.c2y * p.c2z - p.i2yz + t2 * (p.i3yz + t100 + t103 - t104 + t287))
+        + t1 * (t85 - p.i2xz - p.i3xy + p.m2 * p.c2x * p.c2z + t118 + t235 - t236);
+    let t316 = t5
+        * (t1
+            * (t2 * t273
+                + t3
+                    * (p.i5xy - p.i4xz - t50 + t84 + p.o5x * t6 * t77 + t209 + t210
+                        + t7 * t281)) + t0 * t199)
+        + t1
+            * (t2
+                * (t72 - p.i3xz - p.i4xy + t248 + t249 + t250 + t251 + t274 + t275 + t277
+                    + t278)
+                + t3
+                    * (p.i3yz + t100 - t104
+                        + t4 * (t101 - p.i4yz + t7 * t224 + t6 * t231) + t7 * t284
+                        + p.o3y * t6 * t53))
+        + t0
+            * (p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz + t17 + t213 + 2.0 * t290
+                + 2.0 * t291 + 2.0 * t292 + t293 + t294 + t295 + t296);
+    let t317 = 2.0 * t54 + t92 + t151 + 2.0 * t163 + p.o3y * t5 * t77;
+    let t318 = p.o5y * t9 * t174;
+    let t319 = p.o5y * t8 * t70;
+    let t320 = t4 * (t270 + t271 + t272 + t307 + t310) - p.i4zz - p.i5yy - p.i6zz
+        - p.i7yy + t5 * (t258 + t259 + t261 + t6 * t284 + p.o3y * t216)
+        + t11 * (t123 + 2.0 * t126 + 2.0 * p.m7 * p.c7y * (p.o7x + t27 + t28))
+        + 2.0 * t6 * (t280 - t221 + p.o5x * t8 * t174) + 2.0 * t318 + 2.0 * t319
+        + p.m7 * (t129 - t37 - t38 - t93 - t94) + p.m5 * (t86 - t25 - t57 - t93)
+        + p.m6 * (-t30 - t31 - t93 - t94) + p.m4 * (-t21 - t22);
+    let t321 = t4 * t114 + t7 * (t5 * t222 + t4 * t298)
+        + t6 * (p.o5x * t5 * t53 + t4 * t303) + t5 * t234;
+    let t322 = t1
+        * (t7 * (t2 * (t297 + t299) + t3 * t317) + t3 * t320
+            + t2 * (t115 + t305 + t6 * (t107 + t304))) + t0 * t321;
+    let t323 = t116 + t131 + 2.0 * t140;
+    let t324 = p.i5zz + p.i6yy + p.i7zz + t26 + t106 + t120 + t291 + t292;
+    let t325 = t182 + p.o3y * t4 * t88 + p.o4x * t5 * t88;
+    let t326 = t7
+        * (p.i5xz + p.i6xy - t40 + p.m5 * p.c5x * (t19 - p.o5y - p.c5z + t20) + t134
+            + t137 + t138 + t9 * (t61 + t108 + t177 + 2.0 * t178 + p.o4x * t5 * t70)
+            + t8 * t325)
+        + t6 * (p.i5yz - t67 + t82 + t229 + t230 + p.o3y * t4 * t53 + p.o4x * t5 * t53);
+    let t327 = t180 + t181;
+    let t328 = t186 + t191;
+    let t329 = t269 + t289 + t9 * (p.o4x * t6 * t70 + t5 * t327 + t4 * t323) + t5 * t328
+        + t4 * t324;
+    let t330 = t1
+        * (t2
+            * (t257 + t9 * (p.o3y * t6 * t60 + t4 * (t244 + t245) + t5 * t323)
+                + t4 * (t248 + t249) + t5 * t324 + t6 * (t254 - t255)) + t3 * t326)
+        + t0 * t329;
+    let t331 = p.m7 * (t129 - t37 - t38);
+    let t332 = p.m6 * (-t30 - t31);
+    let t333 = t209 + t210;
+    let t334 = p.o5x * p.c7y * t7;
+    let t335 = p.o7x * p.c7x;
+    let t336 = t9
+        * (p.i6xz + p.i7xy + t44 - t45 + t11 * (t152 + 2.0 * t153 + p.m7 * (t334 - t335))
+            + p.o5x * t7 * t174) + t8 * (p.i6yz - t49 + t187 + t188 + p.o5x * t7 * t70);
+    let t337 = p.o4x * t4 * t60;
+    let t338 = t6
+        * (t128 - p.i6zz - p.i7yy + t331 + t332 + t9 * t325
+            + t8 * (t87 + t99 + p.o4x * t5 * t60))
+        + t8 * (t64 + t181 + t311 + p.o3y * t5 * t88)
+        + t9 * (t109 + t314 + t337 + p.o3y * t5 * t70);
+    let t339 = p.o5y * t9 * t238;
+    let t340 = p.o5y * t8 * t60;
+    let t341 = p.m7 * (t37 + t38 + t148);
+    let t342 = p.i6zz + p.i7yy + t32
+        + t11 * (t144 + 2.0 * t146 + p.m7 * p.c7y * (-2.0 * p.o7x - t28)) + t339 + t340
+        + t341;
+    let t343 = t7 * t342 + t6 * (t156 + t161);
+    let t344 = t5 * t343 + t4 * t336 + t7 * (t195 + t196);
+    let t345 = t1
+        * (t2
+            * (t4
+                * (t7
+                    * (t318 - p.i6zz - p.i7yy + t319
+                        + t11 * (t123 + 2.0 * t126 + p.m7 * p.c7y * (2.0 * p.o7x + t28))
+                        + t331 + t332) + t6 * t333) + t5 * t336 + t7 * (t270 + t271))
+            + t3 * t338) + t0 * t344;
+    let t346 = p.m7 * (p.o7x * t121 - t36 - t37);
+    let t347 = t346 - p.i7zz;
+    let t348 = t134 + t137;
+    let t349 = t9 * t347 + t8 * t348 + p.o5y * p.m7 * t121;
+    let t350 = p.c7z - t29;
+    let t351 = t167 + t169;
+    let t352 = t9 * t351;
+    let t353 = t8 * (t346 - p.i7zz + p.o5x * p.m7 * t7 * t48) + t352
+        + p.o5x * p.m7 * t6 * t121;
+    let t354 = t34 - t35;
+    let t355 = t7
+        * (t10 * (t8 * t158 + p.m7 * p.c7x * (p.o5y + t12 - t19 - t20))
+            + t11 * (t8 * t168 + p.m7 * p.c7y * (t19 - p.o5y - t12 + t20)) + t9 * t39)
+        + t6
+            * (t187 + t188
+                + t8 * (p.m7 * p.c7y * t10 * t113 + p.m7 * p.c7x * t11 * t113))
+        + t9 * (p.m7 * p.c7y * t10 * t117 + p.m7 * p.c7x * t11 * t117);
+    let t356 = p.m7 * (t36 + t37 + p.o7x * t354);
+    let t357 = t29 - p.c7z;
+    let t358 = t10 * (p.i7yz + p.m7 * p.c7y * t357)
+        + t11 * (p.i7xz + p.m7 * p.c7x * t357);
+    let t359 = t6 * (t9 * (p.i7zz + t356) + t8 * t351 + p.o5y * p.m7 * t354) + t7 * t358;
+    let t360 = t5 * t359 + t4 * t353 + p.o4x * p.m7 * t6 * t121
+        + p.o4x * p.m7 * t7 * t8 * t48;
+    let t361 = t1
+        * (t2
+            * (t4
+                * (t6 * t349
+                    + t7
+                        * (t10 * (p.m7 * p.c7y * t350 - p.i7yz)
+                            + t11 * (p.m7 * p.c7x * t350 - p.i7xz))) + t5 * t353
+                + p.o3y * p.m7 * t6 * t354 + p.o3y * p.m7 * t7 * t8 * t65) + t3 * t355)
+        + t0 * t360;
+    let t362 = t11 * (t144 + 2.0 * t146 + 2.0 * p.m7 * p.c7y * (-p.o7x - t27 - t28));
+    let t363 = t6 * (t220 + t221 + p.o5x * t8 * t238);
+    let t364 = t3 * t313 + t2 * t288;
+    let t365 = t7 * (t3 * (t223 + t225) + t2 * t317) + t2 * t320
+        + t3 * (t118 + t235 + t6 * (t83 + t232));
+    let t366 = t3
+        * (t312 + t9 * (p.o3y * t6 * t70 + t4 * t327 + t5 * (t119 + t166 + 2.0 * t171))
+            + t4 * t328
+            + t5
+                * (p.m5 * (-t24 - t25) - p.i5zz - p.i6yy - p.i7zz + p.m6 * (-t31 - t42)
+                    + t6 * (t279 - t221) + p.o5x * t7 * t53
+                    + p.m7 * (p.o7x * (2.0 * t35 - p.o7x - 2.0 * t34) - t36 - t37))
+            + t6 * (t255 + t282)) + t2 * t326;
+    let t367 = t2 * t338
+        + t3
+            * (t4 * t343
+                + t5
+                    * (t9
+                        * (t45 - p.i6xz - p.i7xy + t76
+                            + t11 * (t206 + 2.0 * t207 + p.m7 * (t335 - t334))
+                            + p.o5x * t7 * t238)
+                        + t8 * (t49 - p.i6yz + t157 + t159 + p.o5x * t7 * t60))
+                + t7 * (t308 + t309));
+    let t368 = t3
+        * (t4 * t359
+            + t5
+                * (t8 * (p.i7zz + t356 + p.o5x * p.m7 * t7 * t65) + t9 * t348
+                    + p.o5x * p.m7 * t6 * t354) + p.o3y * p.m7 * t6 * t121
+            + p.o3y * p.m7 * t7 * t8 * t48) + t2 * t355;
+    let t369 = t7 * t298 + t6 * t303;
+    let t370 = t219 + t220 + t6 * t342 + t7 * t333;
+    let t371 = t7 * t349 + t6 * t358 + p.o5x * p.m7 * t9 * t48;
+    let t372 = t190 + t302;
+    let t373 = t352 + t8 * t347;
+    let t374 = t157 + t159;
+    [
+        (p.i1zz + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz
+            + p.m1 * (p.c1y * p.c1y + p.c1x * p.c1x) + t17 + p.m2 * (t14 + p.c2z * p.c2z)
+            + t200 + t213
+            + t1
+                * (t1
+                    * (p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx
+                        - p.i5zz + p.i6xx - p.i6yy + p.i7xx - p.i7zz
+                        + p.m3 * (t97 - t16 + t98) + p.m2 * (t13 - t14) + t173
+                        + 2.0 * t175
+                        + t3
+                            * (t3 * t218
+                                + 2.0 * t2
+                                    * (t85 - p.i3xy + t118
+                                        + t7 * (t223 + t225 + t226 + t227 + t228) + t6 * t233 + t235
+                                        - t236))
+                        + 2.0 * t5
+                            * (t240 + 2.0 * t253 + t256 + t257 + t258 + t259 + t261
+                                + t264) + t7 * (2.0 * t54 + 2.0 * t92 + t151 + 2.0 * t163)
+                        + 2.0 * t9
+                            * (t119 + t166 + 2.0 * t171 + t172
+                                + t4 * (p.o3y * t63 + p.o4x * t6 * t60))
+                        + 2.0 * t4
+                            * (t8 * (t110 + p.o4x * t6 * t63) + t265 + p.o4x * t267)
+                        + p.m5 * (t55 - t25 + t56 + t57 + t95 - t96)
+                        + p.m7 * (t38 - t37 - t93 + t94 + t95 - t96 + t129)
+                        + p.m6 * (t30 - t31 - t93 + t94 + t95 - t96)
+                        + p.m4 * (t21 - t22 + t95 - t96))
+                    + 2.0 * t0
+                        * (p.i2xy - p.m2 * p.c2x * p.c2y
+                            + t2
+                                * (t72 - p.i3xz - p.i4xy + t248 + t249 + t250 + t251
+                                    + t5 * t273 + t274 + t275 + t277 + t278) + t3 * t288))
+            + 2.0 * t290 + 2.0 * t291 + 2.0 * t292 + t293 + t294 + t295 + t296) * v[0]
+            + t315 * v[1] + t316 * v[2] + t322 * v[3] + t330 * v[4] + t345 * v[5]
+            + t361 * v[6],
+        t315 * v[0]
+            + (p.i2zz + p.i3yy + p.i4zz + p.i5yy + p.i6zz + p.i7yy + p.m2 * (t13 + t14)
+                + p.m3 * (t16 + t97 + t98) + 2.0 * t339 + 2.0 * t340
+                + t3
+                    * (t3
+                        * (p.i3xx - p.i3yy + p.i4xx - p.i4zz + p.i5xx - p.i5yy + p.i6xx
+                            - p.i6zz + p.i7xx - p.i7yy + p.m3 * (t15 - t16) + 2.0 * t202
+                            + t5
+                                * (t240 + 2.0 * t253 + 2.0 * t258 + 2.0 * t259 + 2.0 * t261)
+                            + 2.0 * t7 * (t54 + t92 + t151 + 2.0 * t163)
+                            + t9 * (t166 + 2.0 * t171 + 2.0 * t6 * (t109 + t337))
+                            + 2.0 * t6
+                                * (t8 * (t64 + t311) + p.m5 * p.c5x * (-p.o5x - t18))
+                            + 2.0 * p.o4x * t4 * t263
+                            + p.m7 * (t36 - t37 - t93 - t96 + t129)
+                            + p.m5 * (t24 - t25 - t93 - t96)
+                            + p.m6 * (t42 - t31 - t93 - t96) + p.m4 * (t81 - t22 - t96))
+                        + 2.0 * t2 * t306)
+                + t7
+                    * (2.0 * t78 + 2.0 * t79 + t205 + 2.0 * t212
+                        + 2.0 * p.o3y * t5 * t53)
+                + 2.0 * t4 * (t217 + t265 + t268 + t308 + t309)
+                + 2.0 * t5 * (t195 + t196 + t198 + t256 + t264) + t362 + 2.0 * t363
+                + p.m7 * (t37 + t38 + t93 + t94 + t95 + t96 + t148)
+                + p.m5 * (t25 + t56 + t57 + t93 + t95 + t96)
+                + p.m6 * (t30 + t31 + t93 + t94 + t95 + t96)
+                + p.m4 * (t21 + t22 + t95 + t96)) * v[1] + t364 * v[2] + t365 * v[3]
+            + t366 * v[4] + t367 * v[5] + t368 * v[6],
+        t316 * v[0] + t364 * v[1]
+            + (p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz + t17 + t200 + t213
+                + 2.0 * t290 + 2.0 * t291 + 2.0 * t292 + t293 + t294 + t295 + t296)
+                * v[2] + t321 * v[3] + t329 * v[4] + t344 * v[5] + t360 * v[6],
+        t322 * v[0] + t365 * v[1] + t321 * v[2]
+            + (p.i4zz + p.i5yy + p.i6zz + p.i7yy + p.m4 * (t21 + t22) + t237 + 2.0 * t339
+                + 2.0 * t340 + t362 + 2.0 * t363 + p.m7 * (t37 + t38 + t93 + t94 + t148)
+                + p.m5 * (t25 + t56 + t57 + t93) + p.m6 * (t30 + t31 + t93 + t94)) * v[3]
+            + t369 * v[4] + t370 * v[5] + t371 * v[6],
+        t330 * v[0] + t366 * v[1] + t329 * v[2] + t369 * v[3]
+            + (p.i5zz + p.i6yy + p.i7zz + t26 + t106 + t120 + t142) * v[4] + t372 * v[5]
+            + t373 * v[6],
+        t345 * v[0] + t367 * v[1] + t344 * v[2] + t370 * v[3] + t372 * v[4]
+            + (p.i6zz + p.i7yy + t32 + t164 + t341) * v[5] + t374 * v[6],
+        t361 * v[0] + t368 * v[1] + t360 * v[2] + t371 * v[3] + t373 * v[4] + t374 * v[5]
+            + t39 * v[6],
+    ]
+}
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
 pub fn state_matrices(
     p: &Params,
@@ -9729,6 +11905,246 @@ pub fn control(
                 * (t5 * (p.g * p.m7 * t6 * t8 * t48 + p.g * p.m7 * t7 * t359)
                     + p.g * p.m7 * t4 * t9 * t48) - (1.0 / p.r_weight[6]) * t446,
     ]
+}
+/// Q and R of the parameters as full symmetric matrices (a full weight's upper triangle mirrored).
+pub fn weight_matrices(p: &Params) -> ([[f64; STATE]; STATE], [[f64; DOF]; DOF]) {
+    (
+        [
+            [
+                p.q_weight[0],
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            ],
+            [
+                0.0,
+                p.q_weight[1],
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            ],
+            [
+                0.0,
+                0.0,
+                p.q_weight[2],
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            ],
+            [
+                0.0,
+                0.0,
+                0.0,
+                p.q_weight[3],
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            ],
+            [
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                p.q_weight[4],
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            ],
+            [
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                p.q_weight[5],
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            ],
+            [
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                p.q_weight[6],
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            ],
+            [
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                p.q_weight[7],
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            ],
+            [
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                p.q_weight[8],
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            ],
+            [
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                p.q_weight[9],
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            ],
+            [
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                p.q_weight[10],
+                0.0,
+                0.0,
+                0.0,
+            ],
+            [
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                p.q_weight[11],
+                0.0,
+                0.0,
+            ],
+            [
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                p.q_weight[12],
+                0.0,
+            ],
+            [
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                p.q_weight[13],
+            ],
+        ],
+        [
+            [p.r_weight[0], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, p.r_weight[1], 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, p.r_weight[2], 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, p.r_weight[3], 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, p.r_weight[4], 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, p.r_weight[5], 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, p.r_weight[6]],
+        ],
+    )
 }
 /// Packs a symmetric matrix as its row-major upper triangle (S11, S12, …, the order of eq. 32).
 pub fn pack(s: &[[f64; STATE]; STATE]) -> [f64; RICCATI] {

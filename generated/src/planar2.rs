@@ -71,6 +71,34 @@ pub fn gravity(p: &Params, q: &[f64; DOF]) -> [f64; DOF] {
     let t0 = p.m2 * p.l2 * p.g * (q1 + q2).cos();
     [p.l1 * p.g * (p.m1 + p.m2) * q1.cos() + t0, t0]
 }
+/// C(q, q̇)·v, the product of `coriolis_matrix` with a vector (C q̇_d of a tracker's feedforward), without forming C.
+pub fn coriolis_times(
+    p: &Params,
+    q: &[f64; DOF],
+    dq: &[f64; DOF],
+    v: &[f64; DOF],
+) -> [f64; DOF] {
+    let q2 = q[1];
+    let dq1 = dq[0];
+    let dq2 = dq[1];
+    let t0 = q2.sin();
+    [
+        (-dq2 * p.m2 * p.l1 * p.l2 * t0 - dq1 * p.m2 * p.l1 * p.l2 * t0) * v[1]
+            - dq2 * p.m2 * p.l1 * p.l2 * t0 * v[0],
+        dq1 * p.m2 * p.l1 * p.l2 * t0 * v[0],
+    ]
+}
+/// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
+pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
+    let q2 = q[1];
+    let t0 = p.m2 * p.l2 * p.l2;
+    let t1 = p.m2 * p.l1 * p.l2 * q2.cos();
+    let t2 = t0 + t1;
+    [
+        (p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t1) * v[0] + t2 * v[1],
+        t2 * v[0] + p.m2 * p.l2 * p.l2 * v[1],
+    ]
+}
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
 pub fn state_matrices(
     p: &Params,
@@ -586,6 +614,18 @@ pub fn control_jacobian(
         ],
         [-t4 - t12 * t13, -t4 - t12 * t25, -t12 * t14, -t12 * t15],
     ]
+}
+/// Q and R of the parameters as full symmetric matrices (a full weight's upper triangle mirrored).
+pub fn weight_matrices(p: &Params) -> ([[f64; STATE]; STATE], [[f64; DOF]; DOF]) {
+    (
+        [
+            [p.q_weight[0], 0.0, 0.0, 0.0],
+            [0.0, p.q_weight[1], 0.0, 0.0],
+            [0.0, 0.0, p.q_weight[2], 0.0],
+            [0.0, 0.0, 0.0, p.q_weight[3]],
+        ],
+        [[p.r_weight[0], 0.0], [0.0, p.r_weight[1]]],
+    )
 }
 /// Packs a symmetric matrix as its row-major upper triangle (S11, S12, …, the order of eq. 32).
 pub fn pack(s: &[[f64; STATE]; STATE]) -> [f64; RICCATI] {

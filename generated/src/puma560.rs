@@ -950,6 +950,755 @@ pub fn gravity(p: &Params, q: &[f64; DOF]) -> [f64; DOF] {
         0.0,
     ]
 }
+/// C(q, q̇)·v, the product of `coriolis_matrix` with a vector (C q̇_d of a tracker's feedforward), without forming C.
+pub fn coriolis_times(
+    p: &Params,
+    q: &[f64; DOF],
+    dq: &[f64; DOF],
+    v: &[f64; DOF],
+) -> [f64; DOF] {
+    let q2 = q[1];
+    let q3 = q[2];
+    let q4 = q[3];
+    let q5 = q[4];
+    let q6 = q[5];
+    let dq1 = dq[0];
+    let dq2 = dq[1];
+    let dq3 = dq[2];
+    let dq4 = dq[3];
+    let dq5 = dq[4];
+    let dq6 = dq[5];
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = t0 * t2;
+    let t11 = t1 * t3;
+    let t12 = t0 * t3;
+    let t13 = t1 * t2;
+    let t14 = t2 * t4 * t6;
+    let t15 = t3 * t7;
+    let t16 = t14 - t15;
+    let t17 = t2 * t4 * t7;
+    let t18 = t3 * t6;
+    let t19 = -t17 - t18;
+    let t20 = t3 * t4 * t6;
+    let t21 = t2 * t7;
+    let t22 = t20 + t21;
+    let t23 = t3 * t4 * t7;
+    let t24 = t2 * t6;
+    let t25 = t24 - t23;
+    let t26 = t0 * t16;
+    let t27 = t1 * t22;
+    let t28 = t0 * t19;
+    let t29 = t1 * t25;
+    let t30 = t0 * t22;
+    let t31 = t1 * t16 + t30;
+    let t32 = t1 * t19;
+    let t33 = t0 * t25;
+    let t34 = p.a2 * t3;
+    let t35 = p.a3 + p.r3x;
+    let t36 = p.r3z * p.r3z;
+    let t37 = p.d3 * t5;
+    let t38 = p.a3 * t4;
+    let t39 = p.d4 - t34;
+    let t40 = p.d3 * t4;
+    let t41 = p.a3 * t5;
+    let t42 = t40 + t41;
+    let t43 = p.i6xx * t9 * t9;
+    let t44 = t9 * t9;
+    let t45 = p.a3 * p.m6 * p.r6z * t7;
+    let t46 = p.m6 * p.r6z * p.r6z;
+    let t47 = p.i6yy * t9 * t9;
+    let t48 = 1.0 - t44;
+    let t49 = p.i6xx * t48;
+    let t50 = p.i5xx - p.i5zz - p.i6zz + t46 + t47 + t49;
+    let t51 = t7 * t50;
+    let t52 = 2.0 * t44 - 1.0;
+    let t53 = p.i6xx * t52;
+    let t54 = 1.0 - 2.0 * t44;
+    let t55 = p.i6yy * t54;
+    let t56 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t53 + t55;
+    let t57 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t7 * t7 * t50 + t53 + t55;
+    let t58 = t5 * t57;
+    let t59 = p.i6yy - p.i6xx;
+    let t60 = t58 + 2.0 * t4 * t6 * t8 * t9 * t59;
+    let t61 = t5 * t60;
+    let t62 = p.i6xx * (t44 - 1.0);
+    let t63 = p.i5zz - p.i5xx + p.i6zz - t46 - t47 + t62;
+    let t64 = t7 * t63;
+    let t65 = p.a3 * p.m6 * p.r6z * t4;
+    let t66 = t64 + t65;
+    let t67 = t7 * t66;
+    let t68 = -p.m3 - p.m4 - p.m5 - p.m6;
+    let t69 = p.a3 * t68;
+    let t70 = p.m3 * p.r3x;
+    let t71 = p.a3 * (t69 - 2.0 * t70);
+    let t72 = p.d4 * (p.m4 + p.m5 + p.m6);
+    let t73 = p.m4 * p.r4y;
+    let t74 = p.m6 * p.r6z * t6;
+    let t75 = p.d4 * (t72 + 2.0 * t73 + 2.0 * t74);
+    let t76 = p.r3x * p.r3x;
+    let t77 = p.m3 * (t36 - t76);
+    let t78 = p.m4 * p.r4y * p.r4y;
+    let t79 = p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t46 + t47
+        + t49 + t61 + 2.0 * t67 + t71 + t75 + t77 + t78;
+    let t80 = t2 * t79;
+    let t81 = t6 * t63;
+    let t82 = p.d4 * p.m6 * p.r6z;
+    let t83 = t81 - t82;
+    let t84 = t4 * t83;
+    let t85 = p.i6xx - p.i6yy;
+    let t86 = t5 * t8 * t9 * t85;
+    let t87 = t84 + t86;
+    let t88 = p.m3 * p.r3z;
+    let t89 = t72 + t73 + t74 + t88;
+    let t90 = p.m3 * p.r3x * p.r3z;
+    let t91 = t7 * t87 + p.a3 * t89 + t90;
+    let t92 = t3 * t91;
+    let t93 = p.m6 * p.r6z * t4 * t7;
+    let t94 = t69 - t70 + t93;
+    let t95 = t80 + 2.0 * t92 + p.a2 * t94;
+    let t96 = p.i4xx - p.i4zz + p.i5xx - p.i5yy + t7 * t7 * t63 + p.i6xx * t54
+        + p.i6yy * t52;
+    let t97 = t4 * t6 * t8 * t9 * t85;
+    let t98 = t5 * t96 + 2.0 * t97;
+    let t99 = t51 - t65;
+    let t100 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
+    let t101 = p.d4 * (-p.m4 - p.m5 - p.m6);
+    let t102 = p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t46 - t47
+        + t62 - t78 + t5 * t98 + 2.0 * t7 * t99 + p.a3 * (2.0 * t70 + t100)
+        + p.d4 * (t101 - 2.0 * t73 - 2.0 * t74) + p.m3 * (t76 - t36);
+    let t103 = t2 * t91;
+    let t104 = t3 * t102 + 2.0 * t103 + p.a2 * t89;
+    let t105 = t0 * t95 + t1 * t104;
+    let t106 = t2 * t94;
+    let t107 = p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
+        - p.i6zz + t46 + t47 + t49 + t61 + 2.0 * t67 + t71 + t75 + t77 + t78
+        + p.a2
+            * (2.0 * t106 + p.a2 * (-p.m2 - p.m3 - p.m4 - p.m5 - p.m6)
+                - 2.0 * p.m2 * p.r2x) + p.m2 * (p.r2y * p.r2y - p.r2x * p.r2x);
+    let t108 = t82 + t6 * t50;
+    let t109 = t4 * t108;
+    let t110 = t5 * t8 * t9 * t59;
+    let t111 = t109 + t110;
+    let t112 = t7 * t111;
+    let t113 = t101 - t73 - t74 - t88;
+    let t114 = t2 * t113;
+    let t115 = p.a3 * t113;
+    let t116 = t112 - t90 + p.a2 * (t114 - p.m2 * p.r2y) + t115 - p.m2 * p.r2x * p.r2y;
+    let t117 = t3 * t79;
+    let t118 = t112 - t90 + t115;
+    let t119 = t70 - t93 + t100;
+    let t120 = p.m6 * p.r6z * (t37 - t38);
+    let t121 = t4 * t57;
+    let t122 = t5 * t6 * t8 * t9 * t85;
+    let t123 = t121 - t45 + 2.0 * t122;
+    let t124 = t6 * t8 * t9 * t59 + t5 * t123 + p.d3 * t94 + p.m3 * p.r3y * t35;
+    let t125 = t2 * t124;
+    let t126 = t5 * t108;
+    let t127 = t4 * t8 * t9 * t85;
+    let t128 = t126 + t127;
+    let t129 = p.m3 * p.r3y * p.r3z;
+    let t130 = t7 * t128 + p.d3 * t89 - t129;
+    let t131 = t3 * t124;
+    let t132 = t5 * t83;
+    let t133 = t4 * t8 * t9 * t59;
+    let t134 = t132 + t133;
+    let t135 = t129 + t7 * t134 + p.d3 * t113;
+    let t136 = t4 * t7 * t50 - p.a3 * p.m6 * p.r6z;
+    let t137 = t3 * t136;
+    let t138 = t2 * t83 + t137;
+    let t139 = t2 * t136;
+    let t140 = t139 + t3 * t108;
+    let t141 = t0 * t138 + t1 * t140;
+    let t142 = t0 * t3 * t56 + t1 * t2 * t56;
+    let t143 = p.i6xx * (t12 + t13) + p.i6yy * (-t12 - t13);
+    let t144 = t3 * t94;
+    let t145 = t23 - t24;
+    let t146 = t28 + t1 * t145;
+    let t147 = t17 + t18;
+    let t148 = t29 + t0 * t147;
+    let t149 = p.i6xx * t146 + p.i6yy * t148;
+    let t150 = t3 * t35;
+    let t151 = p.r3z * t2;
+    let t152 = t3 * t111;
+    let t153 = t51 + t120;
+    let t154 = t152 + t2 * t153 - p.a2 * p.m6 * p.r6z * t4;
+    let t155 = t2 * t111;
+    let t156 = t64 + p.m6 * p.r6z * (t38 - t37);
+    let t157 = t155 + t3 * t156;
+    let t158 = p.i4yy + p.i5zz + p.i6zz;
+    let t159 = -p.i4yy - p.i5zz - p.i6zz;
+    let t160 = p.i6yy * t48;
+    let t161 = p.i5yy + t43 + p.m6 * p.r6z * (p.r6z + p.d4 * t6) + t160;
+    let t162 = t3 * t161;
+    let t163 = -p.a2 - p.a3 * t2;
+    let t164 = t162 + p.m6 * p.r6z * t6 * t163;
+    let t165 = t2 * t161 + p.a3 * p.m6 * p.r6z * t3 * t6;
+    let t166 = -t20 - t21;
+    let t167 = t15 - t14;
+    let t168 = t1 * t167;
+    let t169 = t0 * t166 + t168;
+    let t170 = p.i6xx * t169 + p.i6yy * t31;
+    let t171 = t0 * t167;
+    let t172 = t81 + p.m6 * p.r6z * (t34 - p.d4);
+    let t173 = t0 * (2.0 * t3 * t105 + t1 * t107 + 2.0 * t0 * t116);
+    let t174 = t1 * (2.0 * t3 * (t0 * t104 - t1 * t95) + t0 * t107 - 2.0 * t1 * t116);
+    let t175 = t1
+        * (2.0 * t2 * t105
+            + 2.0 * t3 * (t0 * (2.0 * t103 - t117) + t1 * (t2 * t102 - 2.0 * t92))
+            - 2.0 * p.a2 * t1 * t3 * t94 - 2.0 * p.a2 * t0 * t3 * t113);
+    let t176 = t2 * (t117 + 2.0 * t2 * t118 + 2.0 * p.a2 * t113);
+    let t177 = t3 * (t80 - 2.0 * t3 * t118);
+    let t178 = t3 * t119;
+    let t179 = p.a2 * t3 * t119;
+    let t180 = t4 * t60;
+    let t181 = t5 * (t121 - 2.0 * t5 * t6 * t8 * t9 * t59);
+    let t182 = p.a3 * p.m6 * p.r6z * t5 * t7;
+    let t183 = t180 + t181 - 2.0 * t182;
+    let t184 = t127 - t132;
+    let t185 = t4 * t98;
+    let t186 = t5 * (t4 * t96 - 2.0 * t122);
+    let t187 = p.a2 * p.m6 * p.r6z * t2 * t5 * t7;
+    let t188 = t133 - t126;
+    let t189 = t1
+        * (2.0 * t3
+            * (t0 * (t2 * t183 + 2.0 * t3 * t7 * t184 - p.a2 * p.m6 * p.r6z * t5 * t7)
+                + t1 * (t3 * (2.0 * t182 + t185 + t186) + 2.0 * t2 * t7 * t184))
+            + t1 * (t180 + t181 - 2.0 * t182 - 2.0 * t187) + 2.0 * t0 * t7 * t188);
+    let t190 = t3 * (t3 * t183 + 2.0 * t2 * t7 * t188);
+    let t191 = p.m6 * p.r6z * t7 * t42;
+    let t192 = t6 * t7 * t50;
+    let t193 = t5 * (2.0 * t5 * t6 * t7 * t50 - 2.0 * t4 * t7 * t8 * t9 * t59);
+    let t194 = t6 * t66;
+    let t195 = t6 * t7 * t63;
+    let t196 = p.d4 * p.m6 * p.r6z * t7;
+    let t197 = t193 + 2.0 * t194 + 2.0 * t195 - 2.0 * t196;
+    let t198 = t6 * t87 - t45 - t4 * t7 * t7 * t63;
+    let t199 = t5 * (2.0 * t5 * t6 * t7 * t63 - 2.0 * t4 * t7 * t8 * t9 * t85);
+    let t200 = p.a2 * p.m6 * p.r6z * t7;
+    let t201 = p.m6 * p.r6z * t2 * t4 * t6;
+    let t202 = p.a2 * p.m6 * p.r6z * t2 * t4 * t6;
+    let t203 = t6 * t111;
+    let t204 = t4 * t7 * t7 * t50;
+    let t205 = t1
+        * (2.0 * t3
+            * (t0 * (t2 * t197 + 2.0 * t3 * t198 + p.a2 * p.m6 * p.r6z * t4 * t6)
+                + t1
+                    * (t3 * (2.0 * t192 + 2.0 * t196 + t199 + 2.0 * t6 * t99)
+                        + 2.0 * t2 * t198 - t200))
+            + t1 * (t193 + 2.0 * t194 + 2.0 * t195 - 2.0 * t196 + 2.0 * t202)
+            + 2.0 * t0 * (t45 + t203 - t204 + p.a2 * p.m6 * p.r6z * t2 * t7));
+    let t206 = t3 * (2.0 * t200 + t3 * t197 + 2.0 * t2 * (t45 + t203 - t204));
+    let t207 = t6 * (t51 + 2.0 * t120);
+    let t208 = p.i6yy * t8 * t9;
+    let t209 = p.i6xx * t8 * t9;
+    let t210 = 2.0 * t208 - 2.0 * t209;
+    let t211 = t7 * t7 * t210;
+    let t212 = 4.0 * t209 - 4.0 * t208 + t211;
+    let t213 = 2.0 * t209 - 2.0 * t208;
+    let t214 = t7 * t7 * t213;
+    let t215 = 2.0 * t208 - 2.0 * t209
+        + t5
+            * (t5 * t212 - 2.0 * t4 * t6 * t9 * t9 * t59 + 2.0 * t4 * t6 * t8 * t8 * t59)
+        + 2.0 * t214;
+    let t216 = t4 * t6 * t213 - t5 * t9 * t9 * t85 + t5 * t8 * t8 * t85;
+    let t217 = t5
+        * (t5 * (4.0 * t208 - 4.0 * t209 + t214) - 2.0 * t4 * t6 * t9 * t9 * t85
+            + 2.0 * t4 * t6 * t8 * t8 * t85);
+    let t218 = t4 * t6 * t210 - t5 * t9 * t9 * t59 + t5 * t8 * t8 * t59;
+    let t219 = t1
+        * (2.0 * t3
+            * (t0 * (t2 * t215 + 2.0 * t3 * t7 * t216)
+                + t1
+                    * (t3 * (2.0 * t209 - 2.0 * t208 + 2.0 * t211 + t217)
+                        + 2.0 * t2 * t7 * t216)) + t1 * t215 + 2.0 * t0 * t7 * t218);
+    let t220 = t3 * (t3 * t215 + 2.0 * t2 * t7 * t218);
+    let t221 = t1 * (t2 * t130 - t131);
+    let t222 = t0 * (t125 - t3 * t135);
+    let t223 = t4 * t123 + t5 * (2.0 * t97 - t58) - p.d3 * p.m6 * p.r6z * t5 * t7;
+    let t224 = t1 * (t2 * t223 + t3 * t7 * (t109 - t86) - p.a2 * p.m6 * p.r6z * t4 * t7);
+    let t225 = t84 - t110;
+    let t226 = t0 * (t3 * t223 + t2 * t7 * t225);
+    let t227 = p.a3 * p.m6 * p.r6z * t6;
+    let t228 = t5 * t7 * t8 * t9 * t85;
+    let t229 = t5 * (2.0 * t4 * t6 * t7 * t50 - t227 - 2.0 * t228) - t7 * t8 * t9 * t59
+        + p.d3 * p.m6 * p.r6z * t4 * t6;
+    let t230 = p.d3 * p.m6 * p.r6z * t7;
+    let t231 = t1
+        * (t2 * t229 + t3 * (t6 * t128 - t5 * t7 * t7 * t50 - t230)
+            - p.a2 * p.m6 * p.r6z * t5 * t6);
+    let t232 = t6 * t134;
+    let t233 = t5 * t7 * t7 * t63;
+    let t234 = t0 * (t3 * t229 + t2 * (t230 + t232 - t233));
+    let t235 = t5 * t6 * t9 * t9 * t85;
+    let t236 = t5 * t6 * t8 * t8 * t85;
+    let t237 = t6 * t8 * t8 * t59 - t6 * t9 * t9 * t59
+        + t5 * (t4 * t212 - 2.0 * t235 + 2.0 * t236);
+    let t238 = t1
+        * (t2 * t237
+            + t3 * t7 * (t5 * t6 * t210 - t4 * t9 * t9 * t85 + t4 * t8 * t8 * t85));
+    let t239 = t5 * t6 * t213 - t4 * t9 * t9 * t59 + t4 * t8 * t8 * t59;
+    let t240 = t7 * t239;
+    let t241 = t0 * (t3 * t237 + t2 * t7 * t239);
+    let t242 = t4 * (t0 * t2 * t56 - t1 * t3 * t56);
+    let t243 = t5 * t6 * t8 * t9 * (p.i6xx * (t10 - t11) + p.i6yy * (t11 - t10));
+    let t244 = t5 * (t7 * (t0 * t140 - t1 * t138) + t242 + 2.0 * t243);
+    let t245 = p.d3 * (t0 * (t106 + t3 * t89) - t1 * (t114 + t144));
+    let t246 = t0 * t145;
+    let t247 = t1 * t147;
+    let t248 = t8 * t9 * (p.i6xx * (t246 - t32) + p.i6yy * (t33 - t247));
+    let t249 = t0 * (t2 * t35 - p.r3z * t3);
+    let t250 = p.m3 * p.r3y * (t249 - t1 * (t150 + t151));
+    let t251 = t8 * t9 * (p.i6xx * (t246 + t247) + p.i6yy * (t32 + t33));
+    let t252 = t4 * (t7 * t141 + t4 * t142 + 2.0 * t5 * t6 * t8 * t9 * t143);
+    let t253 = t5
+        * (t7 * (-t0 * t3 * t5 * t7 * t50 - t1 * t2 * t5 * t7 * t50) - t5 * t142
+            + 2.0 * t4 * t6 * t8 * t9 * t143);
+    let t254 = p.d3
+        * (-p.m6 * p.r6z * t0 * t3 * t5 * t7 - p.m6 * p.r6z * t1 * t2 * t5 * t7);
+    let t255 = t0 * t2 * t5 * t7;
+    let t256 = t1 * t3 * t5 * t7;
+    let t257 = t8 * t9 * (p.i6xx * (t255 - t256) + p.i6yy * (t256 - t255));
+    let t258 = t5
+        * (t6 * t141
+            + t7
+                * (t0 * (t3 * t4 * t6 * t50 - t2 * t7 * t63)
+                    + t1 * (t2 * t4 * t6 * t50 - t3 * t7 * t50))
+            - 2.0 * t5 * t7 * t8 * t9 * t143);
+    let t259 = p.m6 * p.r6z * t3 * t7;
+    let t260 = p.d3
+        * (t0 * (p.m6 * p.r6z * t2 * t7 + p.m6 * p.r6z * t3 * t4 * t6)
+            + t1 * (t201 - t259));
+    let t261 = t1 * t166;
+    let t262 = 4.0 * t209 - 4.0 * t208;
+    let t263 = t5
+        * (t7
+            * (t0 * (t2 * t6 * t213 + t3 * t4 * t7 * t210)
+                + t1 * (t2 * t4 * t7 * t210 + t3 * t6 * t210))
+            + t4 * (t0 * t3 * t262 + t1 * t2 * t262) - 2.0 * t5 * t6 * t9 * t9 * t143
+            + 2.0 * t5 * t6 * t8 * t8 * t143);
+    let t264 = t9 * t9 * t149;
+    let t265 = t8 * t8 * t149;
+    let t266 = t7 * (t0 * t157 - t1 * t154);
+    let t267 = t1 * t2 * t158;
+    let t268 = t0 * t3 * t159;
+    let t269 = t7 * (t0 * (t155 - t3 * t153) + t1 * (t2 * t156 - t152));
+    let t270 = t0 * t3 * t158;
+    let t271 = t1 * t2 * t159;
+    let t272 = t6 * (t0 * t154 + t1 * t157);
+    let t273 = t7
+        * (t0 * (t2 * t6 * t50 - t3 * t4 * t7 * t50)
+            + t1 * (t3 * t6 * t63 - t2 * t4 * t7 * t50));
+    let t274 = t7
+        * (t0 * (t3 * t218 + t2 * t7 * t210) + t1 * (t2 * t218 + t3 * t7 * t213));
+    let t275 = t0 * t165;
+    let t276 = t5 * (t275 - t1 * t164);
+    let t277 = t8 * t9 * (p.i6xx * (t171 - t261) + p.i6yy * (t26 - t27));
+    let t278 = p.d3 * p.m6 * p.r6z * (t30 - t168);
+    let t279 = t5 * (t275 + t1 * (p.a3 * p.m6 * p.r6z * t2 * t6 - t162));
+    let t280 = p.d3 * p.m6 * p.r6z * t31;
+    let t281 = t4 * (t0 * t164 + t1 * t165);
+    let t282 = t0 * t3 * t5 * t6;
+    let t283 = t1 * t2 * t5 * t6;
+    let t284 = t8 * t9 * (p.i6xx * (t282 + t283) + p.i6yy * (-t282 - t283));
+    let t285 = p.d3 * p.m6 * p.r6z * (t0 * t2 * t5 * t6 - t1 * t3 * t5 * t6);
+    let t286 = t5 * (t0 * t3 * t213 + t1 * t2 * t213);
+    let t287 = t9 * t9 * t170;
+    let t288 = t8 * t8 * t170;
+    let t289 = p.i6zz * (t28 - t29);
+    let t290 = p.i6zz * t146;
+    let t291 = p.i6zz * (t1 * t2 * t5 * t7 + t0 * t3 * t5 * t7);
+    let t292 = p.i6zz * t169;
+    let t293 = 2.0 * t114 - 2.0 * t178;
+    let t294 = p.a2 * (2.0 * t259 - 2.0 * t201);
+    let t295 = p.a3 * p.m6 * p.r6z * t4 * t6;
+    let t296 = p.a2 * (t259 - t201);
+    let t297 = t6 * (t133 + t5 * t172);
+    let t298 = p.a2 * p.m6 * p.r6z * t3 * t7;
+    let t299 = t5 * (p.i5yy + t43 + t160 + p.m6 * p.r6z * (p.r6z + t6 * t39));
+    let t300 = t4 * t213;
+    let t301 = p.i6zz * t4 * t7;
+    let t302 = p.i6zz * t5 * t6;
+    let t303 = t5 * t161;
+    let t304 = t7 * t9 * t9 * t59;
+    let t305 = t7 * t8 * t8 * t59;
+    let t306 = p.i6zz * t7;
+    let t307 = 0.5 * t173 + 0.5 * t174;
+    let t308 = 0.5 * t175 + 0.5 * t176 + 0.5 * t177 - t179;
+    let t309 = t187 + 0.5 * t189 + 0.5 * t190 + t191;
+    let t310 = 0.5 * t192 - t202 + 0.5 * t205 + 0.5 * t206 + 0.5 * t207;
+    let t311 = 0.5 * t211 + 0.5 * t219 + 0.5 * t220;
+    let t312 = 0.5 * t221 + 0.5 * t222 + 0.5 * t244 + 0.5 * t245 + 0.5 * t248
+        + 0.5 * t250;
+    let t313 = 0.5 * t224 + 0.5 * t226 + 0.5 * t266 - 0.5 * t267 + 0.5 * t268;
+    let t314 = 0.5 * t231 + 0.5 * t234 + 0.5 * t276 + 0.5 * t277 + 0.5 * t278;
+    let t315 = 0.5 * t238 + 0.5 * t241 + 0.5 * t289;
+    let t316 = 0.5 * t252 + 0.5 * t253 + 0.5 * t254 + 0.5 * t257 + 0.5 * t269
+        - 0.5 * t270 + 0.5 * t271;
+    let t317 = 0.5 * t258 + 0.5 * t260
+        + t8 * t9 * (p.i6xx * (t27 + t171) + p.i6yy * (t26 + t261)) + 0.5 * t279
+        + 0.5 * t280;
+    let t318 = 0.5 * t263 - 0.5 * t264 + 0.5 * t265 + 0.5 * t290;
+    let t319 = 0.5 * t272 + 0.5 * t273 + 0.5 * t281 + 0.5 * t284 + 0.5 * t285;
+    let t320 = 0.5 * t274 + 0.5 * t291;
+    let t321 = 0.5 * t286 - 0.5 * t287 + 0.5 * t288 + 0.5 * t292;
+    let t322 = 0.5 * t221 + 0.5 * t222 - 0.5 * t244 - 0.5 * t245 - 0.5 * t248
+        - 0.5 * t250;
+    let t323 = 0.5 * t224 + 0.5 * t226 - 0.5 * t266 + 0.5 * t267 - 0.5 * t268;
+    let t324 = 0.5 * t231 + 0.5 * t234 - 0.5 * t276 - 0.5 * t277 - 0.5 * t278;
+    let t325 = 0.5 * t238 + 0.5 * t241 - 0.5 * t289;
+    let t326 = t182 + 0.5 * t185 + 0.5 * t186 + t187;
+    let t327 = dq4 * t326;
+    let t328 = 0.5 * t199 - t196 + 0.5 * t294 - t295;
+    let t329 = t209 - t208 + 0.5 * t217;
+    let t330 = dq6 * t329;
+    let t331 = dq2 * p.a2 * t293;
+    let t332 = 0.5 * t199 - t196 - 0.5 * t202 - t295 + 0.5 * t296 + 0.5 * t298;
+    let t333 = 0.5 * t97 - 0.5 * t233 + 0.5 * t297 - 0.5 * t299;
+    let t334 = 0.5 * t240 + 0.5 * t301;
+    let t335 = dq6 * t334;
+    let t336 = 0.5 * t236 - 0.5 * t235 + 0.5 * t300 + 0.5 * t302;
+    let t337 = dq6 * t336;
+    let t338 = dq2 * t329;
+    let t339 = dq3 * t329;
+    let t340 = dq4 * t334;
+    let t341 = dq5 * t336;
+    let t342 = 0.5 * t244 - 0.5 * t221 - 0.5 * t222 + 0.5 * t245 + 0.5 * t248
+        + 0.5 * t250;
+    let t343 = 0.5 * t252 + 0.5 * t253 + 0.5 * t254 + 0.5 * t257 - 0.5 * t269
+        + 0.5 * t270 - 0.5 * t271;
+    let t344 = 0.5 * t258 + 0.5 * t260 - 0.5 * t279 - 0.5 * t280;
+    let t345 = 0.5 * t263 - 0.5 * t264 + 0.5 * t265 - 0.5 * t290;
+    let t346 = t182 + 0.5 * t185 + 0.5 * t186;
+    let t347 = dq4 * t346;
+    let t348 = 0.5 * t199 - t196 + 0.5 * t202 - t295 + 0.5 * t296 - 0.5 * t298;
+    let t349 = 0.5 * t199 - t196 - t295;
+    let t350 = 0.5 * t97 + 0.5 * t232 - 0.5 * t233 - 0.5 * t303;
+    let t351 = 0.5 * t266 - 0.5 * t224 - 0.5 * t226 - 0.5 * t267 + 0.5 * t268;
+    let t352 = 0.5 * t269 - 0.5 * t252 - 0.5 * t253 - 0.5 * t254 - 0.5 * t257
+        - 0.5 * t270 + 0.5 * t271;
+    let t353 = 0.5 * t272 + 0.5 * t273 - 0.5 * t281 - 0.5 * t284 - 0.5 * t285;
+    let t354 = 0.5 * t274 - 0.5 * t291;
+    let t355 = -t182 - 0.5 * t185 - 0.5 * t186;
+    let t356 = dq3 * t355;
+    let t357 = 0.5 * t297 - 0.5 * t97 - 0.5 * t233 + 0.5 * t299;
+    let t358 = 0.5 * t240 - 0.5 * t301;
+    let t359 = dq6 * t358;
+    let t360 = 0.5 * t232 - 0.5 * t97 - 0.5 * t233 + 0.5 * t303;
+    let t361 = dq4 * t6 * t7 * t50;
+    let t362 = 0.5 * t305 - 0.5 * t304 - 0.5 * t306;
+    let t363 = dq4 * t7 * t7 * t210;
+    let t364 = 0.5 * t276 - 0.5 * t231 - 0.5 * t234 + 0.5 * t277 + 0.5 * t278;
+    let t365 = 0.5 * t279 - 0.5 * t258 - 0.5 * t260 + 0.5 * t280;
+    let t366 = 0.5 * t281 - 0.5 * t272 - 0.5 * t273 + 0.5 * t284 + 0.5 * t285;
+    let t367 = 0.5 * t286 - 0.5 * t287 + 0.5 * t288 - 0.5 * t292;
+    let t368 = t196 - 0.5 * t199 - 0.5 * t202 + t295 - 0.5 * t296 + 0.5 * t298;
+    let t369 = 0.5 * t97 + 0.5 * t233 - 0.5 * t297 - 0.5 * t299;
+    let t370 = 0.5 * t236 - 0.5 * t235 + 0.5 * t300 - 0.5 * t302;
+    let t371 = dq6 * t370;
+    let t372 = 0.5 * t97 - 0.5 * t232 + 0.5 * t233 - 0.5 * t303;
+    let t373 = 0.5 * t305 - 0.5 * t304 + 0.5 * t306;
+    let t374 = t209 - t208;
+    let t375 = 0.5 * t289 - 0.5 * t238 - 0.5 * t241;
+    let t376 = 0.5 * t264 - 0.5 * t263 - 0.5 * t265 + 0.5 * t290;
+    let t377 = 0.5 * t291 - 0.5 * t274;
+    let t378 = 0.5 * t287 - 0.5 * t286 - 0.5 * t288 + 0.5 * t292;
+    let t379 = t208 - t209 - 0.5 * t217;
+    let t380 = dq2 * t379;
+    let t381 = dq3 * t379;
+    let t382 = 0.5 * t301 - 0.5 * t240;
+    let t383 = dq4 * t382;
+    let t384 = 0.5 * t235 - 0.5 * t236 - 0.5 * t300 + 0.5 * t302;
+    let t385 = dq5 * t384;
+    let t386 = 0.5 * t304 - 0.5 * t305 - 0.5 * t306;
+    [
+        (dq2 * t307 + dq3 * t308 + dq4 * t309 + dq5 * t310 + dq6 * t311) * v[0]
+            + (dq1 * t307
+                + dq2
+                    * (t0
+                        * (t125 + t3 * t130
+                            + p.a2
+                                * (p.d3 * t68 - p.m2 * p.r2z + p.m3 * p.r3y
+                                    - p.m6 * p.r6z * t5 * t7) - p.m2 * p.r2x * p.r2z)
+                        - t1 * (t131 + t2 * t135 - p.m2 * p.r2y * p.r2z)) + dq3 * t312
+                + dq4 * t313 + dq5 * t314 + dq6 * t315) * v[1]
+            + (dq1 * t308 + dq2 * t312
+                + dq3
+                    * (t5
+                        * (t242 + 2.0 * t243
+                            + t7 * (t0 * (t139 - t3 * t83) + t1 * (t2 * t108 - t137)))
+                        + p.d3 * (t0 * (t106 - t3 * t113) + t1 * (t2 * t89 - t144))
+                        + t251 + p.m3 * p.r3y * (t249 + t1 * (-t150 - t151)))
+                + dq4 * t316 + dq5 * t317 + dq6 * t318) * v[2]
+            + (dq1 * t309 + dq2 * t313 + dq3 * t316
+                + dq4 * t7
+                    * (t0
+                        * (t3 * t188 + p.m6 * p.r6z * t2 * t42
+                            + p.a2 * p.m6 * p.r6z * t5)
+                        + t1 * (t2 * t188 + p.m6 * p.r6z * t3 * (-t40 - t41)))
+                + dq5 * t319 + dq6 * t320) * v[3]
+            + (dq1 * t310 + dq2 * t314 + dq3 * t317 + dq4 * t319
+                + dq5
+                    * (t251
+                        + t5
+                            * (t0
+                                * (-p.d4 * p.m6 * p.r6z * t3 * t7
+                                    - p.m6 * p.r6z * t7 * t163)
+                                + t1
+                                    * (-p.d4 * p.m6 * p.r6z * t2 * t7
+                                        - p.a3 * p.m6 * p.r6z * t3 * t7))
+                        + p.d3 * p.m6 * p.r6z * t148) + dq6 * t321) * v[4]
+            + (dq1 * t311 + dq2 * t315 + dq3 * t318 + dq4 * t320 + dq5 * t321) * v[5],
+        (dq1 * (-0.5 * t173 - 0.5 * t174) + dq3 * t322 + dq4 * t323 + dq5 * t324
+            + dq6 * t325) * v[0]
+            + (0.5 * dq3 * p.a2 * t293 + t327 + dq5 * t328 + t330) * v[1]
+            + (t327 + t330 + dq1 * t322 + 0.5 * t331 + dq3 * p.a2 * (t114 - t178)
+                + dq5 * t332) * v[2]
+            + (dq1 * t323 + dq2 * t326 + dq3 * t326 + dq4 * t7 * (t4 * t172 - t110)
+                + dq5 * t333 + t335) * v[3]
+            + (dq1 * t324 + dq2 * t328 + dq3 * t332 + dq4 * t333
+                + dq5
+                    * (p.m6 * p.r6z * t6 * (-p.a3 - p.a2 * t2) - t228
+                        - p.m6 * p.r6z * t4 * t7 * t39) + t337) * v[4]
+            + (dq1 * t325 + t338 + t339 + t340 + t341) * v[5],
+        (dq1 * (t179 - 0.5 * t175 - 0.5 * t176 - 0.5 * t177) + dq2 * t342 + dq4 * t343
+            + dq5 * t344 + dq6 * t345) * v[0]
+            + (t330 - 0.5 * t331 + dq1 * t342 + t347 + dq5 * t348) * v[1]
+            + (t330 + t347 + dq5 * t349) * v[2]
+            + (t335 + dq1 * t343 + dq2 * t346 + dq3 * t346 + dq4 * t7 * t225
+                + dq5 * t350) * v[3]
+            + (t337 + dq1 * t344 + dq2 * t348 + dq3 * t349 + dq4 * t350
+                + dq5 * (-t227 - t228 - p.d4 * p.m6 * p.r6z * t4 * t7)) * v[4]
+            + (t338 + t339 + t340 + t341 + dq1 * t345) * v[5],
+        (dq1 * (-t187 - 0.5 * t189 - 0.5 * t190 - t191) + dq2 * t351 + dq3 * t352
+            + dq5 * t353 + dq6 * t354) * v[0]
+            + (dq1 * t351 + dq2 * (-t182 - 0.5 * t185 - 0.5 * t186 - t187) + t356
+                + dq5 * t357 + t359) * v[1]
+            + (t356 + t359 + dq1 * t352 + dq2 * t355 + dq5 * t360) * v[2]
+            + (dq5 * t6 * t7 * t50 + 0.5 * dq6 * t7 * t7 * t210) * v[3]
+            + (dq1 * t353 + dq2 * t357 + dq3 * t360 + t361 + dq5 * t6 * t8 * t9 * t59
+                + dq6 * t362) * v[4]
+            + (dq1 * t354 + dq2 * t358 + dq3 * t358 + 0.5 * t363 + dq5 * t362) * v[5],
+        (dq1 * (t202 - 0.5 * t192 - 0.5 * t205 - 0.5 * t206 - 0.5 * t207) + dq2 * t364
+            + dq3 * t365 + dq4 * t366 + dq6 * t367) * v[0]
+            + (dq1 * t364 + dq2 * (t196 - 0.5 * t199 - 0.5 * t294 + t295) + dq3 * t368
+                + dq4 * t369 + t371) * v[1]
+            + (t371 + dq1 * t365 + dq2 * t368 + dq3 * (t196 - 0.5 * t199 + t295)
+                + dq4 * t372) * v[2]
+            + (dq1 * t366 - t361 + dq2 * t369 + dq3 * t372 + dq6 * t373) * v[3]
+            + dq6 * t374 * v[4]
+            + (dq1 * t367 + dq2 * t370 + dq3 * t370 + dq4 * t373 + dq5 * t374) * v[5],
+        (dq1 * (-0.5 * t211 - 0.5 * t219 - 0.5 * t220) + dq2 * t375 + dq3 * t376
+            + dq4 * t377 + dq5 * t378) * v[0]
+            + (dq1 * t375 + t380 + t381 + t383 + t385) * v[1]
+            + (t380 + t381 + t383 + t385 + dq1 * t376) * v[2]
+            + (dq1 * t377 - 0.5 * t363 + dq2 * t382 + dq3 * t382 + dq5 * t386) * v[3]
+            + (dq1 * t378 + dq2 * t384 + dq3 * t384 + dq4 * t386 + dq5 * (t208 - t209))
+                * v[4],
+    ]
+}
+/// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
+pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
+    let q2 = q[1];
+    let q3 = q[2];
+    let q4 = q[3];
+    let q5 = q[4];
+    let q6 = q[5];
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = t0 * t3;
+    let t11 = t1 * t2;
+    let t12 = t2 * t4 * t6;
+    let t13 = t3 * t7;
+    let t14 = t2 * t4 * t7;
+    let t15 = t3 * t6;
+    let t16 = -t14 - t15;
+    let t17 = t3 * t4 * t6;
+    let t18 = t2 * t7;
+    let t19 = t17 + t18;
+    let t20 = t3 * t4 * t7;
+    let t21 = t2 * t6;
+    let t22 = t21 - t20;
+    let t23 = t1 * t16 + t0 * t22;
+    let t24 = p.r2y * p.r2y;
+    let t25 = p.a2 * t3;
+    let t26 = p.a3 + p.r3x;
+    let t27 = p.r3z * p.r3z;
+    let t28 = p.d3 * t5;
+    let t29 = p.a3 * t4;
+    let t30 = p.i6xx * t9 * t9;
+    let t31 = t9 * t9;
+    let t32 = p.a3 * p.m6 * p.r6z * t7;
+    let t33 = p.m6 * p.r6z * p.r6z;
+    let t34 = p.i6yy * t9 * t9;
+    let t35 = 1.0 - t31;
+    let t36 = p.i6xx * t35;
+    let t37 = p.i5xx - p.i5zz - p.i6zz + t33 + t34 + t36;
+    let t38 = t7 * t37;
+    let t39 = t7 * t7 * t37;
+    let t40 = 2.0 * t31 - 1.0;
+    let t41 = p.i6xx * t40;
+    let t42 = 1.0 - 2.0 * t31;
+    let t43 = p.i6yy * t42;
+    let t44 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t41 + t43;
+    let t45 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t39 + t41 + t43;
+    let t46 = p.i6yy - p.i6xx;
+    let t47 = t5 * (t5 * t45 + 2.0 * t4 * t6 * t8 * t9 * t46);
+    let t48 = p.i6xx * (t31 - 1.0);
+    let t49 = p.i5zz - p.i5xx + p.i6zz - t33 - t34 + t48;
+    let t50 = t7 * t49;
+    let t51 = p.a3 * p.m6 * p.r6z * t4;
+    let t52 = t7 * (t50 + t51);
+    let t53 = -p.m3 - p.m4 - p.m5 - p.m6;
+    let t54 = p.a3 * t53;
+    let t55 = p.m3 * p.r3x;
+    let t56 = p.a3 * (t54 - 2.0 * t55);
+    let t57 = p.m4 + p.m5 + p.m6;
+    let t58 = p.d4 * t57;
+    let t59 = p.m4 * p.r4y;
+    let t60 = p.m6 * p.r6z * t6;
+    let t61 = p.d4 * (t58 + 2.0 * t59 + 2.0 * t60);
+    let t62 = p.r3x * p.r3x;
+    let t63 = p.m3 * (t27 - t62);
+    let t64 = p.m4 * p.r4y * p.r4y;
+    let t65 = p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t33 + t34
+        + t36 + t47 + 2.0 * t52 + t56 + t61 + t63 + t64;
+    let t66 = t6 * t49;
+    let t67 = p.d4 * p.m6 * p.r6z;
+    let t68 = t66 - t67;
+    let t69 = p.i6xx - p.i6yy;
+    let t70 = p.m3 * p.r3z;
+    let t71 = t58 + t59 + t60 + t70;
+    let t72 = p.m3 * p.r3x * p.r3z;
+    let t73 = t7 * (t4 * t68 + t5 * t8 * t9 * t69) + p.a3 * t71 + t72;
+    let t74 = p.m6 * p.r6z * t4 * t7;
+    let t75 = t54 - t55 + t74;
+    let t76 = t5
+        * (t5
+            * (p.i4xx - p.i4zz + p.i5xx - p.i5yy + t7 * t7 * t49 + p.i6xx * t42
+                + p.i6yy * t40) + 2.0 * t4 * t6 * t8 * t9 * t69);
+    let t77 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
+    let t78 = p.d4 * (-p.m4 - p.m5 - p.m6);
+    let t79 = t2 * t75;
+    let t80 = p.m2 * p.r2x;
+    let t81 = p.r2x * p.r2x;
+    let t82 = t67 + t6 * t37;
+    let t83 = t4 * t82 + t5 * t8 * t9 * t46;
+    let t84 = t7 * t83;
+    let t85 = t78 - t59 - t60 - t70;
+    let t86 = t2 * t85;
+    let t87 = p.a3 * t85;
+    let t88 = t2 * (t55 - t74 + t77);
+    let t89 = p.a2 * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6);
+    let t90 = p.m6 * p.r6z * (t28 - t29);
+    let t91 = t5 * t6 * t8 * t9 * t69;
+    let t92 = t6 * t8 * t9 * t46 + t5 * (t4 * t45 - t32 + 2.0 * t91) + p.d3 * t75
+        + p.m3 * p.r3y * t26;
+    let t93 = p.m3 * p.r3y * p.r3z;
+    let t94 = t4 * t8 * t9 * t46;
+    let t95 = t5 * t68 + t94;
+    let t96 = t1
+        * (t2 * t92 + t3 * (t7 * (t5 * t82 + t4 * t8 * t9 * t69) + p.d3 * t71 - t93)
+            + p.a2 * (p.d3 * t53 - p.m2 * p.r2z + p.m3 * p.r3y - p.m6 * p.r6z * t5 * t7)
+            - p.m2 * p.r2x * p.r2z)
+        + t0 * (t3 * t92 + t2 * (t93 + t7 * t95 + p.d3 * t85) - p.m2 * p.r2y * p.r2z);
+    let t97 = t4 * t7 * t37 - p.a3 * p.m6 * p.r6z;
+    let t98 = t5
+        * (t7 * (t0 * (t2 * t68 + t3 * t97) + t1 * (t2 * t97 + t3 * t82))
+            + t4 * (t0 * t3 * t44 + t1 * t2 * t44)
+            + 2.0 * t5 * t6 * t8 * t9 * (p.i6xx * (t10 + t11) + p.i6yy * (-t10 - t11)))
+        + p.d3 * (t0 * (t86 + t3 * t75) + t1 * (t79 + t3 * t71))
+        + t8 * t9
+            * (p.i6xx * (t0 * t16 + t1 * (t20 - t21))
+                + p.i6yy * (t1 * t22 + t0 * (t14 + t15)))
+        + p.m3 * p.r3y * (t0 * (t3 * t26 + p.r3z * t2) + t1 * (t2 * t26 - p.r3z * t3));
+    let t99 = t7
+        * (t0 * (t3 * t83 + t2 * (t38 + t90) - p.a2 * p.m6 * p.r6z * t4)
+            + t1 * (t2 * t83 + t3 * (t50 + p.m6 * p.r6z * (t29 - t28))))
+        + t0 * t2 * (p.i4yy + p.i5zz + p.i6zz) + t1 * t3 * (-p.i4yy - p.i5zz - p.i6zz);
+    let t100 = p.i6yy * t35;
+    let t101 = p.i5yy + t30 + p.m6 * p.r6z * (p.r6z + p.d4 * t6) + t100;
+    let t102 = t13 - t12;
+    let t103 = t5
+        * (t0 * (t3 * t101 + p.m6 * p.r6z * t6 * (-p.a2 - p.a3 * t2))
+            + t1 * (t2 * t101 + p.a3 * p.m6 * p.r6z * t3 * t6))
+        + t8 * t9
+            * (p.i6xx * (t0 * (-t17 - t18) + t1 * t102)
+                + p.i6yy * (t1 * (t12 - t13) + t0 * t19))
+        + p.d3 * p.m6 * p.r6z * (t1 * t19 + t0 * t102);
+    let t104 = t3 * t85;
+    let t105 = p.a3 * (2.0 * t55 - 2.0 * t74 + t77);
+    let t106 = p.m3 * (t27 + t62);
+    let t107 = p.i3yy + p.i4zz + p.i5yy + t30 + t33 + t61 + t64 + t76 + t100 + t105
+        + t106 + p.a2 * (t88 + t104);
+    let t108 = t94 + t5 * (t66 + p.m6 * p.r6z * (t25 - p.d4));
+    let t109 = t91
+        + t4 * (p.i5yy + t30 + t100 + p.m6 * p.r6z * (p.r6z + t6 * (p.d4 - t25)))
+        + p.m6 * p.r6z * t7 * (-p.a3 - p.a2 * t2);
+    let t110 = t91 - t32 + t4 * t101;
+    let t111 = p.i6zz * t5 * t7 * v[5];
+    [
+        (p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz
+            + t1
+                * (2.0 * t3
+                    * (t0 * (t2 * t65 + 2.0 * t3 * t73 + p.a2 * t75)
+                        + t1
+                            * (t3
+                                * (p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz
+                                    + p.i6zz - t33 - t34 + t48 - t64 + t76
+                                    + 2.0 * t7 * (t38 - t51) + p.a3 * (2.0 * t55 + t77)
+                                    + p.d4 * (t78 - 2.0 * t59 - 2.0 * t60) + p.m3 * (t62 - t27))
+                                + 2.0 * t2 * t73 + p.a2 * t71))
+                    + t1
+                        * (p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx
+                            - p.i5zz - p.i6zz + t33 + t34 + t36 + t47 + 2.0 * t52 + t56
+                            + t61 + t63 + t64
+                            + p.a2
+                                * (2.0 * t79 + p.a2 * (-p.m2 - p.m3 - p.m4 - p.m5 - p.m6)
+                                    - 2.0 * t80) + p.m2 * (t24 - t81))
+                    + 2.0 * t0
+                        * (t84 - t72 + p.a2 * (t86 - p.m2 * p.r2y) + t87
+                            - p.m2 * p.r2x * p.r2y))
+            + t3 * (t3 * t65 + 2.0 * t2 * (t84 - t72 + t87) + 2.0 * p.a2 * t85)
+            + p.a2 * (2.0 * t80 + 2.0 * t88 + t89) + t7 * (t38 + 2.0 * t90)
+            + p.m3
+                * (t62 + p.a3 * (p.a3 + 2.0 * p.r3x) + p.d3 * (p.d3 - 2.0 * p.r3y)
+                    + p.r3y * p.r3y) + p.a3 * p.a3 * t57 + p.d3 * p.d3 * t57
+            + p.m2 * (t81 + p.r2z * p.r2z)) * v[0] + t96 * v[1] + t98 * v[2] + t99 * v[3]
+            + t103 * v[4] + p.i6zz * t23 * v[5],
+        t96 * v[0]
+            + (p.i2zz + p.i3yy + p.i4zz + p.i5yy + t30 + t33 + t61 + t64 + t76 + t100
+                + p.a2 * (2.0 * t80 + 2.0 * t88 + t89 + 2.0 * t104) + t105
+                + p.m2 * (t24 + t81) + t106) * v[1] + t107 * v[2] + t7 * t108 * v[3]
+            + t109 * v[4] + t111,
+        t111 + t98 * v[0] + t107 * v[1]
+            + (p.i3yy + p.i4zz + p.i5yy + t30 + t33 + t61 + t64 + t76 + t100 + t105
+                + t106) * v[2] + t7 * t95 * v[3] + t110 * v[4],
+        t99 * v[0] + t7 * t108 * v[1] + t7 * t95 * v[2]
+            + (p.i4yy + p.i5zz + p.i6zz + t39) * v[3] + t7 * t8 * t9 * t46 * v[4]
+            + p.i6zz * t6 * v[5],
+        t103 * v[0] + t109 * v[1] + t110 * v[2] + t7 * t8 * t9 * t46 * v[3]
+            + (p.i5yy + t30 + t33 + t100) * v[4],
+        p.i6zz * t23 * v[0] + p.i6zz * t5 * t7 * v[1] + p.i6zz * t5 * t7 * v[2]
+            + p.i6zz * t6 * v[3] + p.i6zz * v[5],
+    ]
+}
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
 pub fn state_matrices(
     p: &Params,
@@ -3811,6 +4560,33 @@ pub fn control(
         p.g * p.m6 * p.r6z * t104 - (1.0 / p.r_weight[4]) * t152,
         -(1.0 / p.r_weight[5]) * t151,
     ]
+}
+/// Q and R of the parameters as full symmetric matrices (a full weight's upper triangle mirrored).
+pub fn weight_matrices(p: &Params) -> ([[f64; STATE]; STATE], [[f64; DOF]; DOF]) {
+    (
+        [
+            [p.q_weight[0], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, p.q_weight[1], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, p.q_weight[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, p.q_weight[3], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, p.q_weight[4], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[5], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[6], 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[7], 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[8], 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[9], 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[10], 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[11]],
+        ],
+        [
+            [p.r_weight[0], 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, p.r_weight[1], 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, p.r_weight[2], 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, p.r_weight[3], 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, p.r_weight[4], 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, p.r_weight[5]],
+        ],
+    )
 }
 /// Packs a symmetric matrix as its row-major upper triangle (S11, S12, …, the order of eq. 32).
 pub fn pack(s: &[[f64; STATE]; STATE]) -> [f64; RICCATI] {

@@ -20,6 +20,10 @@ pub const ARMS: &[crate::arm::ArmInfo] = &[
             let p = crate::cylindrical::Params::default();
             crate::arm::default_weights(&p.q_weight, &p.r_weight)
         },
+        weight_matrices: || {
+            let (q, r) = crate::cylindrical::weight_matrices(&Default::default());
+            (crate::arm::flatten(&q), crate::arm::flatten(&r))
+        },
         jacobians: true,
     },
     crate::arm::ArmInfo {
@@ -29,6 +33,10 @@ pub const ARMS: &[crate::arm::ArmInfo] = &[
         weights_default: || {
             let p = crate::panda::Params::default();
             crate::arm::default_weights(&p.q_weight, &p.r_weight)
+        },
+        weight_matrices: || {
+            let (q, r) = crate::panda::weight_matrices(&Default::default());
+            (crate::arm::flatten(&q), crate::arm::flatten(&r))
         },
         jacobians: false,
     },
@@ -40,6 +48,10 @@ pub const ARMS: &[crate::arm::ArmInfo] = &[
             let p = crate::planar2::Params::default();
             crate::arm::default_weights(&p.q_weight, &p.r_weight)
         },
+        weight_matrices: || {
+            let (q, r) = crate::planar2::weight_matrices(&Default::default());
+            (crate::arm::flatten(&q), crate::arm::flatten(&r))
+        },
         jacobians: true,
     },
     crate::arm::ArmInfo {
@@ -49,6 +61,10 @@ pub const ARMS: &[crate::arm::ArmInfo] = &[
         weights_default: || {
             let p = crate::puma560::Params::default();
             crate::arm::default_weights(&p.q_weight, &p.r_weight)
+        },
+        weight_matrices: || {
+            let (q, r) = crate::puma560::weight_matrices(&Default::default());
+            (crate::arm::flatten(&q), crate::arm::flatten(&r))
         },
         jacobians: false,
     },
@@ -60,6 +76,10 @@ pub const ARMS: &[crate::arm::ArmInfo] = &[
             let p = crate::scara::Params::default();
             crate::arm::default_weights(&p.q_weight, &p.r_weight)
         },
+        weight_matrices: || {
+            let (q, r) = crate::scara::weight_matrices(&Default::default());
+            (crate::arm::flatten(&q), crate::arm::flatten(&r))
+        },
         jacobians: true,
     },
     crate::arm::ArmInfo {
@@ -69,6 +89,10 @@ pub const ARMS: &[crate::arm::ArmInfo] = &[
         weights_default: || {
             let p = crate::tilted2::Params::default();
             crate::arm::default_weights(&p.q_weight, &p.r_weight)
+        },
+        weight_matrices: || {
+            let (q, r) = crate::tilted2::weight_matrices(&Default::default());
+            (crate::arm::flatten(&q), crate::arm::flatten(&r))
         },
         jacobians: true,
     },
@@ -80,6 +104,10 @@ pub const ARMS: &[crate::arm::ArmInfo] = &[
             let p = crate::ur5::Params::default();
             crate::arm::default_weights(&p.q_weight, &p.r_weight)
         },
+        weight_matrices: || {
+            let (q, r) = crate::ur5::weight_matrices(&Default::default());
+            (crate::arm::flatten(&q), crate::arm::flatten(&r))
+        },
         jacobians: false,
     },
     crate::arm::ArmInfo {
@@ -89,6 +117,10 @@ pub const ARMS: &[crate::arm::ArmInfo] = &[
         weights_default: || {
             let p = crate::z1::Params::default();
             crate::arm::default_weights(&p.q_weight, &p.r_weight)
+        },
+        weight_matrices: || {
+            let (q, r) = crate::z1::weight_matrices(&Default::default());
+            (crate::arm::flatten(&q), crate::arm::flatten(&r))
         },
         jacobians: false,
     },

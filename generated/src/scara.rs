@@ -93,6 +93,38 @@ pub fn coriolis_matrix(
 pub fn gravity(p: &Params, _q: &[f64; DOF]) -> [f64; DOF] {
     [0.0, 0.0, -p.g * p.m3]
 }
+/// C(q, q̇)·v, the product of `coriolis_matrix` with a vector (C q̇_d of a tracker's feedforward), without forming C.
+pub fn coriolis_times(
+    p: &Params,
+    q: &[f64; DOF],
+    dq: &[f64; DOF],
+    v: &[f64; DOF],
+) -> [f64; DOF] {
+    let q2 = q[1];
+    let dq1 = dq[0];
+    let dq2 = dq[1];
+    let t0 = q2.sin();
+    let t1 = p.m2 + 2.0 * p.m3;
+    [
+        (-0.5 * dq2 * p.a1 * p.a2 * t0 * t1 - 0.5 * dq1 * p.a1 * p.a2 * t0 * t1) * v[1]
+            - 0.5 * dq2 * p.a1 * p.a2 * t0 * t1 * v[0],
+        0.5 * dq1 * p.a1 * p.a2 * t0 * t1 * v[0],
+        0.0,
+    ]
+}
+/// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
+pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
+    let q2 = q[1];
+    let t0 = p.a2 * p.a2 * (p.m2 + 4.0 * p.m3);
+    let t1 = p.a1 * p.a2 * q2.cos() * (p.m2 + 2.0 * p.m3);
+    let t2 = p.i2zz + p.i3zz + 0.25 * t0 + 0.5 * t1;
+    [
+        (p.i1zz + p.i2zz + p.i3zz + 0.25 * t0 + t1
+            + 0.25 * p.a1 * p.a1 * (p.m1 + 4.0 * p.m2 + 4.0 * p.m3)) * v[0] + t2 * v[1],
+        t2 * v[0] + (p.i2zz + p.i3zz + 0.25 * t0) * v[1],
+        p.m3 * v[2],
+    ]
+}
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
 pub fn state_matrices(
     p: &Params,
@@ -1387,6 +1419,20 @@ pub fn control_jacobian(
             -t13 * (s66 * t10),
         ],
     ]
+}
+/// Q and R of the parameters as full symmetric matrices (a full weight's upper triangle mirrored).
+pub fn weight_matrices(p: &Params) -> ([[f64; STATE]; STATE], [[f64; DOF]; DOF]) {
+    (
+        [
+            [p.q_weight[0], 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, p.q_weight[1], 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, p.q_weight[2], 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, p.q_weight[3], 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, p.q_weight[4], 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[5]],
+        ],
+        [[p.r_weight[0], 0.0, 0.0], [0.0, p.r_weight[1], 0.0], [0.0, 0.0, p.r_weight[2]]],
+    )
 }
 /// Packs a symmetric matrix as its row-major upper triangle (S11, S12, …, the order of eq. 32).
 pub fn pack(s: &[[f64; STATE]; STATE]) -> [f64; RICCATI] {

@@ -213,6 +213,126 @@ pub fn gravity(p: &Params, q: &[f64; DOF]) -> [f64; DOF] {
     let q2 = q[1];
     [0.0, p.g * p.a2y * p.a2z * p.m2 * p.c2z * q2.sin()]
 }
+/// C(q, q̇)·v, the product of `coriolis_matrix` with a vector (C q̇_d of a tracker's feedforward), without forming C.
+pub fn coriolis_times(
+    p: &Params,
+    q: &[f64; DOF],
+    dq: &[f64; DOF],
+    v: &[f64; DOF],
+) -> [f64; DOF] {
+    let q2 = q[1];
+    let dq1 = dq[0];
+    let dq2 = dq[1];
+    let t0 = p.yaw2.cos();
+    let t1 = p.yaw2.sin();
+    let t2 = q2.cos();
+    let t3 = q2.sin();
+    let t4 = t2 + p.a2y * p.a2y - p.a2y * p.a2y * t2;
+    let t5 = p.a2y * p.a2z - p.a2y * p.a2z * t2;
+    let t6 = p.o2x * p.a2y * p.a2z * t1 - p.o2x * p.a2y * p.a2z * t1 * t2
+        - p.o2x * p.a2z * t0 * t3 + p.o2z * p.a2y * p.a2y - p.o2z * p.a2y * p.a2y * t2
+        + p.o2z * t2;
+    let t7 = p.c2z + p.o2x * p.a2y * t0 * t3 + p.o2x * p.a2z * p.a2z * t1
+        - p.o2x * p.a2z * p.a2z * t1 * t2 + p.o2x * t1 * t2 + p.o2z * p.a2y * p.a2z
+        - p.o2z * p.a2y * p.a2z * t2;
+    let t8 = p.a2y * p.a2y * t3 - t3;
+    let t9 = t7 * t8
+        + t4
+            * (p.o2x * p.a2y * t0 * t2 + p.o2x * p.a2z * p.a2z * t1 * t3
+                - p.o2x * t1 * t3 + p.o2z * p.a2y * p.a2z * t3) - p.a2y * p.a2z * t3 * t6
+        - t5
+            * (p.o2x * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t0 * t2
+                + p.o2z * p.a2y * p.a2y * t3 - p.o2z * t3);
+    let t10 = p.m2
+        * (2.0 * (t4 * t7 - t5 * t6) * t9
+            + 2.0
+                * (p.o2x * p.a2y * p.a2z * t0 * t2 - p.o2x * p.a2y * p.a2z * t0
+                    + p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t3
+                    - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3
+                    - p.o2x * p.a2z * t1 * t2 * t3
+                    + p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t3
+                    - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3 - p.a2z * p.c2z * t3)
+                * (p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2
+                    - p.o2x * p.a2y * p.a2z * t0 * t3
+                    - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3 * t3
+                    - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2
+                    + p.o2x * p.a2z * t1 * t3 * t3 - p.o2x * p.a2z * t1 * t2 * t2
+                    - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3 * t3
+                    + p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t2
+                    - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 - p.a2z * p.c2z * t2)
+            + 2.0
+                * (p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3
+                    - p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t3
+                    + p.o2x * p.a2y * t1 * t2 * t3 + p.o2x * p.a2y * p.a2y * t0
+                    - p.o2x * p.a2y * p.a2y * t0 * t2
+                    - p.o2x * p.a2y * p.a2y * t0 * t3 * t3
+                    - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t3
+                    + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3
+                    - p.o2x * p.a2z * p.a2z * t0 * t3 * t3 - p.o2x * t0
+                    + p.o2x * t0 * t3 * t3)
+                * (p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3
+                    - p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t2
+                    + p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2
+                    - p.o2x * p.a2y * t1 * t3 * t3 + p.o2x * p.a2y * t1 * t2 * t2
+                    + p.o2x * p.a2y * p.a2y * t0 * t3
+                    - 2.0 * p.o2x * p.a2y * p.a2y * t0 * t2 * t3
+                    + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 * t3
+                    - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t2
+                    + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2
+                    - 2.0 * p.o2x * p.a2z * p.a2z * t0 * t2 * t3
+                    + 2.0 * p.o2x * t0 * t2 * t3));
+    let t11 = p.a2z * p.a2z * p.i2xx * t2 * t3;
+    let t12 = p.i2yy * t4 * t8;
+    let t13 = p.a2y * p.a2z * p.i2zz * t3 * t5;
+    let t14 = 0.5 * t10 + t11 + t12 + t13;
+    [
+        dq2 * t14 * v[0]
+            + (dq1 * t14
+                + dq2
+                    * (p.a2y * p.m2 * p.c2z * t9 + p.a2y * p.i2yy * t8
+                        + p.a2y * p.a2z * p.a2z * p.i2zz * t3)) * v[1],
+        dq1 * (-0.5 * t10 - t11 - t12 - t13) * v[0],
+    ]
+}
+/// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
+pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
+    let q2 = q[1];
+    let t0 = p.yaw2.cos();
+    let t1 = p.yaw2.sin();
+    let t2 = q2.cos();
+    let t3 = q2.sin();
+    let t4 = t2 + p.a2y * p.a2y - p.a2y * p.a2y * t2;
+    let t5 = p.a2y * p.a2z - p.a2y * p.a2z * t2;
+    let t6 = t4
+        * (p.c2z + p.o2x * p.a2y * t0 * t3 + p.o2x * p.a2z * p.a2z * t1
+            - p.o2x * p.a2z * p.a2z * t1 * t2 + p.o2x * t1 * t2 + p.o2z * p.a2y * p.a2z
+            - p.o2z * p.a2y * p.a2z * t2)
+        - t5
+            * (p.o2x * p.a2y * p.a2z * t1 - p.o2x * p.a2y * p.a2z * t1 * t2
+                - p.o2x * p.a2z * t0 * t3 + p.o2z * p.a2y * p.a2y
+                - p.o2z * p.a2y * p.a2y * t2 + p.o2z * t2);
+    let t7 = p.o2x * p.a2y * p.a2z * t0 * t2 - p.o2x * p.a2y * p.a2z * t0
+        + p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t3
+        - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t1 * t2 * t3
+        + p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t3
+        - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3 - p.a2z * p.c2z * t3;
+    let t8 = p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3
+        - p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t3 + p.o2x * p.a2y * t1 * t2 * t3
+        + p.o2x * p.a2y * p.a2y * t0 - p.o2x * p.a2y * p.a2y * t0 * t2
+        - p.o2x * p.a2y * p.a2y * t0 * t3 * t3
+        - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t3
+        + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 - p.o2x * p.a2z * p.a2z * t0 * t3 * t3
+        - p.o2x * t0 + p.o2x * t0 * t3 * t3;
+    let t9 = p.a2y * p.m2 * p.c2z * t6 + p.a2y * p.i2yy * t4 + p.a2z * p.i2zz * t5;
+    [
+        (p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t6 * t6 + t7 * t7 + t8 * t8)
+            + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5)
+            * v[0] + t9 * v[1],
+        t9 * v[0]
+            + (p.a2z * p.a2z * p.i2zz + p.a2y * p.a2y * (p.i2yy + p.m2 * p.c2z * p.c2z))
+                * v[1],
+    ]
+}
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
 pub fn state_matrices(
     p: &Params,
@@ -1232,6 +1352,18 @@ pub fn control_jacobian(
             -t20 * t23,
         ],
     ]
+}
+/// Q and R of the parameters as full symmetric matrices (a full weight's upper triangle mirrored).
+pub fn weight_matrices(p: &Params) -> ([[f64; STATE]; STATE], [[f64; DOF]; DOF]) {
+    (
+        [
+            [p.q_weight[0], 0.0, 0.0, 0.0],
+            [0.0, p.q_weight[1], 0.0, 0.0],
+            [0.0, 0.0, p.q_weight[2], 0.0],
+            [0.0, 0.0, 0.0, p.q_weight[3]],
+        ],
+        [[p.r_weight[0], 0.0], [0.0, p.r_weight[1]]],
+    )
 }
 /// Packs a symmetric matrix as its row-major upper triangle (S11, S12, …, the order of eq. 32).
 pub fn pack(s: &[[f64; STATE]; STATE]) -> [f64; RICCATI] {

@@ -815,6 +815,620 @@ pub fn gravity(p: &Params, q: &[f64; DOF]) -> [f64; DOF] {
         0.0,
     ]
 }
+/// C(q, q̇)·v, the product of `coriolis_matrix` with a vector (C q̇_d of a tracker's feedforward), without forming C.
+pub fn coriolis_times(
+    p: &Params,
+    q: &[f64; DOF],
+    dq: &[f64; DOF],
+    v: &[f64; DOF],
+) -> [f64; DOF] {
+    let q2 = q[1];
+    let q3 = q[2];
+    let q4 = q[3];
+    let q5 = q[4];
+    let q6 = q[5];
+    let dq1 = dq[0];
+    let dq2 = dq[1];
+    let dq3 = dq[2];
+    let dq4 = dq[3];
+    let dq5 = dq[4];
+    let dq6 = dq[5];
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = t2 * t5;
+    let t11 = t3 * t4;
+    let t12 = -t10 - t11;
+    let t13 = t2 * t4;
+    let t14 = t3 * t5;
+    let t15 = t13 - t14;
+    let t16 = t14 - t13;
+    let t17 = t1 * t12;
+    let t18 = t0 * t16;
+    let t19 = t1 * t15;
+    let t20 = t0 * t12;
+    let t21 = t1 * t16;
+    let t22 = p.o2y + p.o3y + p.o5y;
+    let t23 = t5 * t6 * t8;
+    let t24 = t4 * t9;
+    let t25 = -t23 - t24;
+    let t26 = t5 * t6 * t9;
+    let t27 = t4 * t8;
+    let t28 = t27 - t26;
+    let t29 = t4 * t6 * t8;
+    let t30 = t5 * t9;
+    let t31 = t30 - t29;
+    let t32 = t4 * t6 * t9;
+    let t33 = t5 * t8;
+    let t34 = -t32 - t33;
+    let t35 = t2 * t25;
+    let t36 = t3 * t31;
+    let t37 = t35 + t36;
+    let t38 = t3 * t25;
+    let t39 = t2 * t31;
+    let t40 = p.o3z * t2;
+    let t41 = p.m3 * p.c3z * p.c3z;
+    let t42 = p.o6z * p.o6z * p.m6;
+    let t43 = t9 * t9;
+    let t44 = p.i6zz * t9 * t9;
+    let t45 = p.i5xx - p.i5yy - p.i6yy + t44 + p.i6xx * (1.0 - t43);
+    let t46 = t7 * t7 * t45;
+    let t47 = 2.0 * t43 - 1.0;
+    let t48 = p.i6xx * t47;
+    let t49 = 1.0 - 2.0 * t43;
+    let t50 = p.i6zz * t49;
+    let t51 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t42 + t46 + t48 + t50;
+    let t52 = t5 * t51;
+    let t53 = p.i6zz - p.i6xx;
+    let t54 = t4 * t6 * t8 * t9 * t53;
+    let t55 = p.o4z * p.o6z * p.m6;
+    let t56 = t52 + 2.0 * t54 + t55;
+    let t57 = t4 * t51;
+    let t58 = p.i6xx - p.i6zz;
+    let t59 = t5 * t6 * t8 * t9 * t58;
+    let t60 = t57 + 2.0 * t59;
+    let t61 = t3 * t60;
+    let t62 = 2.0 * t2 * t56 + 2.0 * t61 + p.o3z * p.o6z * p.m6;
+    let t63 = p.i5yy - p.i5xx + p.i6yy - t44 + p.i6xx * (t43 - 1.0);
+    let t64 = t7 * t7 * t63;
+    let t65 = p.i6xx * t49;
+    let t66 = p.i6zz * t47;
+    let t67 = p.i4xx - p.i4zz + p.i5xx - p.i5zz + t42 + t64 + t65 + t66;
+    let t68 = t5 * t67;
+    let t69 = t4 * t6 * t8 * t9 * t58;
+    let t70 = t68 - t55 + 2.0 * t69;
+    let t71 = t2 * t60;
+    let t72 = t3 * t70 + t71;
+    let t73 = t0 * t62 + 2.0 * t1 * t72;
+    let t74 = -p.m4 - p.m5 - p.m6;
+    let t75 = p.o4z * p.o4z * t74;
+    let t76 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t41 + t42 + t64 + t65
+        + t66 + t75;
+    let t77 = p.m3 * p.c3z;
+    let t78 = p.o4z * t74 - t77;
+    let t79 = p.o4z * p.o6z * p.m6 * t4;
+    let t80 = t6 * t8 * t9 * t53 + t79;
+    let t81 = t3 * t80;
+    let t82 = t2 * t76 + p.o3z * t78 + 2.0 * t81;
+    let t83 = p.m4 + p.m5 + p.m6;
+    let t84 = p.o4z * t83;
+    let t85 = p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t41 - t42 + t46 + t48
+        + t50 + p.o4z * p.o4z * t83;
+    let t86 = t2 * t80;
+    let t87 = p.o3z * p.o6z * p.m6 * t4;
+    let t88 = t3 * t85 + 2.0 * t86 + t87;
+    let t89 = t5 * t73 + t0 * t82 + t1 * t88;
+    let t90 = t52 + 2.0 * t54 + p.o6z * p.m6 * (p.o4z + t40);
+    let t91 = p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx - p.i5zz
+        - p.m2 * p.c2z * p.c2z - t41 + t42 + t64 + t65 + t66 + t75 + 2.0 * t5 * t90
+        + p.o3z * (p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6) + 2.0 * t2 * t78);
+    let t92 = p.o6z * p.m6 * (-p.o4z - t40);
+    let t93 = t68 + t92;
+    let t94 = t5 * t5;
+    let t95 = p.i6xx * (1.0 - 2.0 * t94) + p.i6zz * (2.0 * t94 - 1.0);
+    let t96 = t4 * t93 + t6 * t8 * t9 * t95;
+    let t97 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t41 + t42 + t64 + t65
+        + t66 + t75 + 2.0 * t5 * t56;
+    let t98 = t4 * t67;
+    let t99 = t5 * t6 * t8 * t9 * t53;
+    let t100 = t98 + 2.0 * t99;
+    let t101 = t6 * t8 * t9 * t58 - t79 + t5 * t100;
+    let t102 = p.m3 + p.m4 + p.m5 + p.m6;
+    let t103 = p.o5y * (p.m5 + p.m6);
+    let t104 = t4 * t6 * t45;
+    let t105 = t5 * t8 * t9 * t53;
+    let t106 = t104 + t105;
+    let t107 = -p.o2y - p.o3y - p.o5y;
+    let t108 = p.o6z * p.m6 * t5 * t107;
+    let t109 = p.o4z * (t103 + p.o2y * t83 + p.o3y * t83) + t7 * t106 + t108
+        + p.m3 * p.c3z * (p.o2y + p.o3y);
+    let t110 = t2 * t109;
+    let t111 = t4 * t8 * t9 * t53;
+    let t112 = t5 * t6 * t63 + t111;
+    let t113 = p.o6z * p.m6 * t4 * t107;
+    let t114 = t7 * t112 + t113;
+    let t115 = t3 * t114;
+    let t116 = t3 * t109;
+    let t117 = t5 * t6 * t45;
+    let t118 = t117 + t4 * t8 * t9 * t58;
+    let t119 = t7 * t118 + p.o6z * p.m6 * t4 * t22;
+    let t120 = t2 * t5 * t45;
+    let t121 = t3 * t4 * t45;
+    let t122 = t120 + t121;
+    let t123 = t2 * t4 * t45;
+    let t124 = t123 + t3 * t5 * t63;
+    let t125 = t0 * t122 + t1 * t124;
+    let t126 = t10 + t11;
+    let t127 = t18 + t1 * t126;
+    let t128 = p.i6xx * (t17 + t0 * t15) + p.i6zz * t127;
+    let t129 = t3 * t5 * t107;
+    let t130 = t2 * t5 * t107;
+    let t131 = t3 * t4 * t107;
+    let t132 = t23 + t24;
+    let t133 = t3 * t132;
+    let t134 = t39 + t133;
+    let t135 = t2 * t132;
+    let t136 = t29 - t30;
+    let t137 = t3 * t136;
+    let t138 = t135 + t137;
+    let t139 = t2 * t136;
+    let t140 = t38 + t139;
+    let t141 = t20 + t21;
+    let t142 = t0 * (2.0 * t3 * t89 + t1 * t91 + 2.0 * t0 * t96);
+    let t143 = t1
+        * (2.0 * t3 * (t5 * (2.0 * t0 * t72 - t1 * t62) - t1 * t82 + t0 * t88) + t0 * t91
+            - 2.0 * t1 * t96);
+    let t144 = p.o3z * p.o6z * p.m6 * t3 * t5;
+    let t145 = t1
+        * (2.0 * t2 * t89
+            + 2.0 * t3
+                * (t5 * (t0 * (2.0 * t71 - 2.0 * t3 * t56) + 2.0 * t1 * (t2 * t70 - t61))
+                    + t0 * (2.0 * t86 - t3 * t76) + t1 * (t2 * t85 - 2.0 * t81))
+            + t1 * (-2.0 * t144 - 2.0 * p.o3z * t3 * t78)
+            + 2.0 * p.o3z * p.o6z * p.m6 * t0 * t3 * t4);
+    let t146 = t2 * (t3 * t97 - 2.0 * t87 + 2.0 * t2 * t101);
+    let t147 = t3 * (t2 * t97 - 2.0 * t3 * t101);
+    let t148 = p.o3z * t3 * (t77 + t84);
+    let t149 = t57 - 2.0 * t99;
+    let t150 = 2.0 * t69 - t52;
+    let t151 = t98 - 2.0 * t59;
+    let t152 = p.o3z * p.o6z * p.m6 * t5;
+    let t153 = t5 * t149;
+    let t154 = t1
+        * (2.0 * t3
+            * (t4 * t73
+                + t5
+                    * (t0 * (2.0 * t2 * t149 + 2.0 * t3 * t150)
+                        + 2.0 * t1 * (t3 * t151 + t2 * t150))
+                - 2.0 * p.o4z * p.o6z * p.m6 * t0 * t3 * t5
+                + t1 * (-2.0 * p.o4z * p.o6z * p.m6 * t2 * t5 - t152))
+            + t1 * (2.0 * t4 * t90 + 2.0 * t153)
+            + 2.0 * t0
+                * (t4 * t4 * t67 - t5 * t93
+                    + t6 * t8 * t9 * (4.0 * p.i6zz * t4 * t5 - 4.0 * p.i6xx * t4 * t5)));
+    let t155 = t3
+        * (2.0 * t152 + t3 * (2.0 * t153 + 2.0 * t4 * t56)
+            + 2.0 * t2
+                * (p.o4z * p.o6z * p.m6 * t5 + t4 * t100 + t5 * (2.0 * t54 - t68)));
+    let t156 = t4 * (t68 + 2.0 * t69 + 2.0 * t92);
+    let t157 = t5 * t151;
+    let t158 = 2.0 * t5 * t6 * t7 * t45 - 2.0 * t4 * t7 * t8 * t9 * t53;
+    let t159 = 2.0 * t4 * t6 * t7 * t45 - 2.0 * t5 * t7 * t8 * t9 * t58;
+    let t160 = 2.0 * t5 * t6 * t7 * t63 - 2.0 * t4 * t7 * t8 * t9 * t58;
+    let t161 = 2.0 * t6 * t7 * t63 + 2.0 * t5 * t158;
+    let t162 = t1
+        * (2.0 * t3
+            * (t5
+                * (t0 * (2.0 * t2 * t158 + 2.0 * t3 * t159)
+                    + 2.0 * t1 * (t3 * t160 + t2 * t159))
+                + t0 * (2.0 * t2 * t6 * t7 * t63 - 2.0 * t3 * t7 * t8 * t9 * t53)
+                + t1 * (2.0 * t3 * t6 * t7 * t45 - 2.0 * t2 * t7 * t8 * t9 * t53))
+            + t1 * t161
+            + 2.0 * t0 * (2.0 * t4 * t5 * t6 * t7 * t63 - t7 * t8 * t9 * t95));
+    let t163 = t3
+        * (t3 * t161
+            + 2.0 * t2
+                * (t5 * (2.0 * t4 * t6 * t7 * t63 - 2.0 * t5 * t7 * t8 * t9 * t53)
+                    - t7 * t8 * t9 * t58));
+    let t164 = t5 * t160;
+    let t165 = p.i6xx * t8 * t9;
+    let t166 = p.i6zz * t8 * t9;
+    let t167 = 2.0 * t166 - 2.0 * t165;
+    let t168 = 4.0 * t165 - 4.0 * t166 + t7 * t7 * t167;
+    let t169 = t5 * t168 - 2.0 * t4 * t6 * t9 * t9 * t53 + 2.0 * t4 * t6 * t8 * t8 * t53;
+    let t170 = t4 * t168 - 2.0 * t5 * t6 * t9 * t9 * t58 + 2.0 * t5 * t6 * t8 * t8 * t58;
+    let t171 = 2.0 * t165 - 2.0 * t166;
+    let t172 = t7 * t7 * t171;
+    let t173 = 4.0 * t166 - 4.0 * t165 + t172;
+    let t174 = t5 * t173 - 2.0 * t4 * t6 * t9 * t9 * t58 + 2.0 * t4 * t6 * t8 * t8 * t58;
+    let t175 = t6 * t8 * t8 * t53 - t6 * t9 * t9 * t53;
+    let t176 = 4.0 * t166 - 4.0 * t165 + t172 + 2.0 * t5 * t169;
+    let t177 = t1
+        * (2.0 * t3
+            * (t5
+                * (t0 * (2.0 * t2 * t169 + 2.0 * t3 * t170)
+                    + 2.0 * t1 * (t3 * t174 + t2 * t170))
+                + t0 * (t2 * t173 + 2.0 * t3 * t175)
+                + t1 * (t3 * t168 + 2.0 * t2 * t175)) + t1 * t176
+            + 2.0 * t0 * (t4 * t5 * t173 - t6 * t9 * t9 * t95 + t6 * t8 * t8 * t95));
+    let t178 = t3
+        * (t3 * t176
+            + 2.0 * t2
+                * (t6 * t8 * t8 * t58 - t6 * t9 * t9 * t58
+                    + t5
+                        * (t4 * t173 - 2.0 * t5 * t6 * t9 * t9 * t53
+                            + 2.0 * t5 * t6 * t8 * t8 * t53)));
+    let t179 = t5 * t174;
+    let t180 = t1 * (t116 + t2 * t119);
+    let t181 = t1 * (t2 * t114 - t116);
+    let t182 = t0 * (t110 - t3 * t119);
+    let t183 = t113 + t7 * (t111 - t117);
+    let t184 = t1 * (t2 * t183 + t3 * (t7 * (t4 * t6 * t63 - t105) - t108));
+    let t185 = t0
+        * (t3 * t183
+            + t2 * (t7 * (t104 - t5 * t8 * t9 * t58) - p.o6z * p.m6 * t5 * t22));
+    let t186 = t6 * t106 - t4 * t7 * t7 * t45;
+    let t187 = t1 * (t2 * t186 + t3 * (t6 * t112 - t5 * t7 * t7 * t63));
+    let t188 = t0 * (t3 * t186 + t2 * (t6 * t118 - t5 * t7 * t7 * t45));
+    let t189 = t4 * t6 * t167 - t5 * t9 * t9 * t53 + t5 * t8 * t8 * t53;
+    let t190 = t1
+        * (t2 * t7 * t189
+            + t3 * t7 * (t5 * t6 * t171 - t4 * t9 * t9 * t53 + t4 * t8 * t8 * t53));
+    let t191 = t0
+        * (t3 * t7 * t189
+            + t2 * t7 * (t5 * t6 * t167 - t4 * t9 * t9 * t58 + t4 * t8 * t8 * t58));
+    let t192 = t0 * (t110 + t115);
+    let t193 = t0 * t126;
+    let t194 = t193 - t21;
+    let t195 = p.i6zz * t194;
+    let t196 = t7
+        * (t6 * (t0 * t124 - t1 * t122) + t8 * t9 * (p.i6xx * (t20 - t19) + t195));
+    let t197 = p.o6z * p.m6 * (t0 * (t130 + t131) - t1 * (t2 * t4 * t22 + t129));
+    let t198 = t0 * (t123 - t3 * t5 * t45);
+    let t199 = t19 + t193;
+    let t200 = p.i6zz * t199;
+    let t201 = t8 * t9 * (p.i6xx * t141 + t200);
+    let t202 = t7 * (t6 * (t198 + t1 * (t2 * t5 * t63 - t121)) + t201);
+    let t203 = t1 * (t2 * t4 * t107 - t129);
+    let t204 = p.o6z * p.m6 * (t0 * (t130 - t3 * t4 * t22) + t203);
+    let t205 = t6 * (t6 * t125 + t8 * t9 * t128);
+    let t206 = t7 * t7 * t125;
+    let t207 = t7
+        * (t6
+            * (t0 * (t2 * t5 * t167 + t3 * t4 * t167)
+                + t1 * (t2 * t4 * t167 + t3 * t5 * t171)) - t9 * t9 * t128
+            + t8 * t8 * t128);
+    let t208 = t1 * t37;
+    let t209 = t0 * t134;
+    let t210 = t1 * t138;
+    let t211 = t0 * t140;
+    let t212 = t9 * (p.i6xx * (t209 - t208) + p.i6zz * (t211 - t210));
+    let t213 = p.i5zz * t194;
+    let t214 = t9
+        * (p.i6xx * (t0 * (t39 - t38) + t1 * (t135 - t36))
+            + p.i6zz * (t0 * (t139 - t133) + t1 * (t35 - t137)));
+    let t215 = p.i5zz * t199;
+    let t216 = t9 * (p.i6xx * (t209 + t210) + p.i6zz * (t208 + t211));
+    let t217 = t2 * t5 * t7 * t8;
+    let t218 = t3 * t4 * t7 * t8;
+    let t219 = t2 * t4 * t7 * t8;
+    let t220 = t3 * t5 * t7 * t8;
+    let t221 = t8 * (p.i6xx * (t0 * t37 + t1 * t134) + p.i6zz * (t0 * t138 + t1 * t140));
+    let t222 = t26 - t27;
+    let t223 = t32 + t33;
+    let t224 = t9
+        * (p.i6xx * (t0 * (t2 * t222 + t3 * t223) + t1 * (t3 * t28 + t2 * t223))
+            + p.i6zz * (t0 * (t2 * t28 + t3 * t34) + t1 * (t2 * t34 + t3 * t222)));
+    let t225 = p.i6yy * t7 * (t18 - t17);
+    let t226 = p.i6yy * t7 * t127;
+    let t227 = p.i6yy * t6 * t141;
+    let t228 = p.o6z * p.m6 * t2 * t4;
+    let t229 = -2.0 * t3 * (t77 + t84 - p.o6z * p.m6 * t5) - 2.0 * t228;
+    let t230 = p.o3z * (2.0 * p.o6z * p.m6 * t3 * t5 - 2.0 * t228);
+    let t231 = t7 * t9 * t9 * t53;
+    let t232 = t7 * t8 * t8 * t53;
+    let t233 = p.i6yy * t7;
+    let t234 = 0.5 * t142 + 0.5 * t143;
+    let t235 = t144 + 0.5 * t145 + 0.5 * t146 + 0.5 * t147 - t148;
+    let t236 = 0.5 * t154 + 0.5 * t155 + 0.5 * t156 + 0.5 * t157;
+    let t237 = 0.5 * t162 + 0.5 * t163 + 0.5 * t164;
+    let t238 = t165 - t166 + 0.5 * t177 + 0.5 * t178 + 0.5 * t179;
+    let t239 = 0.5 * t181 - 0.5 * t180 + 0.5 * t182 + 0.5 * t192;
+    let t240 = 0.5 * t184 + 0.5 * t185 + 0.5 * t196 + 0.5 * t197;
+    let t241 = 0.5 * t187 + 0.5 * t188 + 0.5 * t195 + 0.5 * t212 + 0.5 * t213;
+    let t242 = 0.5 * t190 + 0.5 * t191 + 0.5 * t225;
+    let t243 = 0.5 * t184 + 0.5 * t185 + 0.5 * t202 + 0.5 * t204;
+    let t244 = 0.5 * t187 + 0.5 * t188 + 0.5 * t200 + 0.5 * t214 + 0.5 * t215;
+    let t245 = 0.5 * t190 + 0.5 * t191 + 0.5 * t226;
+    let t246 = 0.5 * t200 + 0.5 * t205 - 0.5 * t206 + 0.5 * t215 + 0.5 * t216;
+    let t247 = 0.5 * t207 + 0.5 * t226;
+    let t248 = 0.5 * t221 + 0.5 * t224 + 0.5 * t227;
+    let t249 = 0.5 * t180 + 0.5 * t181 + 0.5 * t182 - 0.5 * t192;
+    let t250 = 0.5 * t184 + 0.5 * t185 - 0.5 * t196 - 0.5 * t197;
+    let t251 = 0.5 * t187 + 0.5 * t188 - 0.5 * t195 - 0.5 * t212 - 0.5 * t213;
+    let t252 = 0.5 * t190 + 0.5 * t191 - 0.5 * t225;
+    let t253 = 0.5 * t230 - t79;
+    let t254 = dq5 * t6 * t7 * t45;
+    let t255 = dq6 * t7 * t7 * t167;
+    let t256 = dq2 * p.o3z * t229;
+    let t257 = p.o3z * p.o6z * p.m6 * t16 - t79;
+    let t258 = dq2 * t6 * t7 * t45;
+    let t259 = dq3 * t6 * t7 * t45;
+    let t260 = dq4 * t6 * t7 * t45;
+    let t261 = dq5 * t6 * t8 * t9 * t53;
+    let t262 = 0.5 * t232 - 0.5 * t231 - 0.5 * t233;
+    let t263 = dq6 * t262;
+    let t264 = dq2 * t7 * t7 * t167;
+    let t265 = dq3 * t7 * t7 * t167;
+    let t266 = dq4 * t7 * t7 * t167;
+    let t267 = dq5 * t262;
+    let t268 = 0.5 * t192 - 0.5 * t180 - 0.5 * t181 - 0.5 * t182;
+    let t269 = 0.5 * t184 + 0.5 * t185 - 0.5 * t202 - 0.5 * t204;
+    let t270 = 0.5 * t187 + 0.5 * t188 - 0.5 * t200 - 0.5 * t214 - 0.5 * t215;
+    let t271 = 0.5 * t190 + 0.5 * t191 - 0.5 * t226;
+    let t272 = dq4 * p.o4z * p.o6z * p.m6 * t4;
+    let t273 = dq2 * p.o4z * p.o6z * p.m6 * t4;
+    let t274 = dq3 * p.o4z * p.o6z * p.m6 * t4;
+    let t275 = 0.5 * t196 - 0.5 * t184 - 0.5 * t185 + 0.5 * t197;
+    let t276 = 0.5 * t202 - 0.5 * t184 - 0.5 * t185 + 0.5 * t204;
+    let t277 = 0.5 * t205 - 0.5 * t200 - 0.5 * t206 - 0.5 * t215 - 0.5 * t216;
+    let t278 = 0.5 * t207 - 0.5 * t226;
+    let t279 = 0.5 * t195 - 0.5 * t187 - 0.5 * t188 + 0.5 * t212 + 0.5 * t213;
+    let t280 = 0.5 * t200 - 0.5 * t187 - 0.5 * t188 + 0.5 * t214 + 0.5 * t215;
+    let t281 = 0.5 * t200 - 0.5 * t205 + 0.5 * t206 + 0.5 * t215 + 0.5 * t216;
+    let t282 = 0.5 * t221 + 0.5 * t224 - 0.5 * t227;
+    let t283 = 0.5 * t232 - 0.5 * t231 + 0.5 * t233;
+    let t284 = dq6 * t283;
+    let t285 = t165 - t166;
+    let t286 = 0.5 * t225 - 0.5 * t190 - 0.5 * t191;
+    let t287 = 0.5 * t226 - 0.5 * t190 - 0.5 * t191;
+    let t288 = 0.5 * t226 - 0.5 * t207;
+    let t289 = 0.5 * t227 - 0.5 * t221 - 0.5 * t224;
+    let t290 = 0.5 * t231 - 0.5 * t232 - 0.5 * t233;
+    let t291 = dq5 * t290;
+    [
+        (dq2 * t234 + dq3 * t235 + dq4 * t236 + dq5 * t237 + dq6 * t238) * v[0]
+            + (dq1 * t234
+                + dq2
+                    * (t0
+                        * (t110 + t115 + p.o3z * (p.o3y * t102 + t103 + p.o2y * t102)
+                            + p.o2y * p.m2 * p.c2z) - t180) + dq3 * t239 + dq4 * t240
+                + dq5 * t241 + dq6 * t242) * v[1]
+            + (dq1 * t235 + dq2 * t239 + dq3 * (t181 + t182) + dq4 * t243 + dq5 * t244
+                + dq6 * t245) * v[2]
+            + (dq1 * t236 + dq2 * t240 + dq3 * t243
+                + dq4
+                    * (t7 * (t201 + t6 * (t198 + t1 * (t3 * t4 * t63 - t120)))
+                        + p.o6z * p.m6 * (t203 + t0 * (t131 - t2 * t5 * t22)))
+                + dq5 * t246 + dq6 * t247) * v[3]
+            + (dq1 * t237 + dq2 * t241 + dq3 * t244 + dq4 * t246
+                + dq5 * t9
+                    * (p.i6xx * (t0 * (t217 + t218) + t1 * (t219 - t220))
+                        + p.i6zz * (t0 * (-t217 - t218) + t1 * (t220 - t219)))
+                + dq6 * t248) * v[4]
+            + (dq1 * t238 + dq2 * t242 + dq3 * t245 + dq4 * t247 + dq5 * t248) * v[5],
+        (dq1 * (-0.5 * t142 - 0.5 * t143) + dq3 * t249 + dq4 * t250 + dq5 * t251
+            + dq6 * t252) * v[0]
+            + (0.5 * dq3 * p.o3z * t229 + dq4 * t253 + t254 + 0.5 * t255) * v[1]
+            + (t254 + 0.5 * t255 + dq1 * t249 + 0.5 * t256
+                + dq3
+                    * (p.o3z * (p.o6z * p.m6 * t16 - p.m3 * p.c3z * t3)
+                        - p.o3z * p.o4z * t3 * t83) + dq4 * t257) * v[2]
+            + (t254 + 0.5 * t255 + dq1 * t250 + dq2 * t253 + dq3 * t257
+                + dq4 * p.o6z * p.m6 * (p.o3z * t16 - p.o4z * t4)) * v[3]
+            + (dq1 * t251 + t258 + t259 + t260 + t261 + t263) * v[4]
+            + (dq1 * t252 + 0.5 * t264 + 0.5 * t265 + 0.5 * t266 + t267) * v[5],
+        (dq1 * (t148 - t144 - 0.5 * t145 - 0.5 * t146 - 0.5 * t147) + dq2 * t268
+            + dq4 * t269 + dq5 * t270 + dq6 * t271) * v[0]
+            + (t254 + 0.5 * t255 - 0.5 * t256 + dq1 * t268 - t272) * v[1]
+            + (t254 + 0.5 * t255 - t272) * v[2]
+            + (t254 + 0.5 * t255 - t272 + dq1 * t269 - t273 - t274) * v[3]
+            + (t258 + t259 + t260 + t261 + t263 + dq1 * t270) * v[4]
+            + (0.5 * t264 + 0.5 * t265 + 0.5 * t266 + t267 + dq1 * t271) * v[5],
+        (dq1 * (-0.5 * t154 - 0.5 * t155 - 0.5 * t156 - 0.5 * t157) + dq2 * t275
+            + dq3 * t276 + dq5 * t277 + dq6 * t278) * v[0]
+            + (t254 + 0.5 * t255 + t274 + dq1 * t275 + dq2 * (t79 - 0.5 * t230)) * v[1]
+            + (t254 + 0.5 * t255 + t273 + t274 + dq1 * t276) * v[2]
+            + (t254 + 0.5 * t255) * v[3]
+            + (t258 + t259 + t260 + t261 + t263 + dq1 * t277) * v[4]
+            + (0.5 * t264 + 0.5 * t265 + 0.5 * t266 + t267 + dq1 * t278) * v[5],
+        (dq1 * (-0.5 * t162 - 0.5 * t163 - 0.5 * t164) + dq2 * t279 + dq3 * t280
+            + dq4 * t281 + dq6 * t282) * v[0]
+            + (dq1 * t279 - t258 - t259 - t260 + t284) * v[1]
+            + (t284 - t258 - t259 - t260 + dq1 * t280) * v[2]
+            + (t284 - t258 - t259 - t260 + dq1 * t281) * v[3] + dq6 * t285 * v[4]
+            + (dq1 * t282 + dq2 * t283 + dq3 * t283 + dq4 * t283 + dq5 * t285) * v[5],
+        (dq1 * (t166 - t165 - 0.5 * t177 - 0.5 * t178 - 0.5 * t179) + dq2 * t286
+            + dq3 * t287 + dq4 * t288 + dq5 * t289) * v[0]
+            + (dq1 * t286 - 0.5 * t264 - 0.5 * t265 - 0.5 * t266 + t291) * v[1]
+            + (t291 - 0.5 * t264 - 0.5 * t265 - 0.5 * t266 + dq1 * t287) * v[2]
+            + (t291 - 0.5 * t264 - 0.5 * t265 - 0.5 * t266 + dq1 * t288) * v[3]
+            + (dq1 * t289 + dq2 * t290 + dq3 * t290 + dq4 * t290 + dq5 * (t166 - t165))
+                * v[4],
+    ]
+}
+/// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
+pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
+    let q2 = q[1];
+    let q3 = q[2];
+    let q4 = q[3];
+    let q5 = q[4];
+    let q6 = q[5];
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = t2 * t5;
+    let t11 = t3 * t4;
+    let t12 = -t10 - t11;
+    let t13 = t2 * t4;
+    let t14 = t3 * t5;
+    let t15 = t14 - t13;
+    let t16 = p.o2y + p.o3y + p.o5y;
+    let t17 = t5 * t6 * t8;
+    let t18 = t4 * t9;
+    let t19 = -t17 - t18;
+    let t20 = t4 * t6 * t8;
+    let t21 = t5 * t9;
+    let t22 = t21 - t20;
+    let t23 = p.m2 * p.c2z * p.c2z;
+    let t24 = p.o3z * t2;
+    let t25 = p.m3 * p.c3z * p.c3z;
+    let t26 = p.o4z * t5;
+    let t27 = p.i6xx * t9 * t9;
+    let t28 = p.o6z * p.o6z * p.m6;
+    let t29 = t9 * t9;
+    let t30 = p.i6zz * t9 * t9;
+    let t31 = 1.0 - t29;
+    let t32 = p.i5xx - p.i5yy - p.i6yy + t30 + p.i6xx * t31;
+    let t33 = t7 * t7 * t32;
+    let t34 = 2.0 * t29 - 1.0;
+    let t35 = p.i6xx * t34;
+    let t36 = 1.0 - 2.0 * t29;
+    let t37 = p.i6zz * t36;
+    let t38 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t28 + t33 + t35 + t37;
+    let t39 = t5 * t38;
+    let t40 = p.i6zz - p.i6xx;
+    let t41 = t4 * t6 * t8 * t9 * t40;
+    let t42 = p.o4z * p.o6z * p.m6;
+    let t43 = t39 + 2.0 * t41 + t42;
+    let t44 = p.i6xx - p.i6zz;
+    let t45 = t4 * t38 + 2.0 * t5 * t6 * t8 * t9 * t44;
+    let t46 = p.i5yy - p.i5xx + p.i6yy - t30 + p.i6xx * (t29 - 1.0);
+    let t47 = t7 * t7 * t46;
+    let t48 = p.i6xx * t36;
+    let t49 = p.i6zz * t34;
+    let t50 = p.i4xx - p.i4zz + p.i5xx - p.i5zz + t28 + t47 + t48 + t49;
+    let t51 = t5 * t50;
+    let t52 = t4 * t6 * t8 * t9 * t44;
+    let t53 = -p.m4 - p.m5 - p.m6;
+    let t54 = p.o4z * p.o4z * t53;
+    let t55 = p.m3 * p.c3z;
+    let t56 = p.o4z * t53 - t55;
+    let t57 = p.o4z * p.o6z * p.m6 * t4;
+    let t58 = t6 * t8 * t9 * t40 + t57;
+    let t59 = p.m4 + p.m5 + p.m6;
+    let t60 = p.o4z * t59;
+    let t61 = p.o4z * p.o4z * t59;
+    let t62 = p.o3z * p.o6z * p.m6 * t4;
+    let t63 = p.o6z * p.m6 * (-p.o4z - t24);
+    let t64 = t5 * t5;
+    let t65 = p.m3 + p.m4 + p.m5 + p.m6;
+    let t66 = p.o3y * t65;
+    let t67 = p.m5 + p.m6;
+    let t68 = p.o5y * t67;
+    let t69 = p.o3z * t65;
+    let t70 = p.i6zz * t31;
+    let t71 = -p.o2y - p.o3y - p.o5y;
+    let t72 = p.o4z * (t68 + p.o2y * t59 + p.o3y * t59)
+        + t7 * (t4 * t6 * t32 + t5 * t8 * t9 * t40) + p.o6z * p.m6 * t5 * t71
+        + p.m3 * p.c3z * (p.o2y + p.o3y);
+    let t73 = t2 * t72;
+    let t74 = t3 * (t7 * (t5 * t6 * t46 + t4 * t8 * t9 * t40) + p.o6z * p.m6 * t4 * t71);
+    let t75 = t0
+        * (t3 * t72
+            + t2
+                * (t7 * (t5 * t6 * t32 + t4 * t8 * t9 * t44) + p.o6z * p.m6 * t4 * t16));
+    let t76 = t1 * (t73 + t74 + p.o3z * (t66 + t68 + p.o2y * t65) + p.o2y * p.m2 * p.c2z)
+        + t75;
+    let t77 = t75 + t1 * (t73 + t74);
+    let t78 = t0 * t15 + t1 * (t10 + t11);
+    let t79 = p.i6zz * t78;
+    let t80 = t7
+        * (t6
+            * (t0 * (t2 * t5 * t32 + t3 * t4 * t32)
+                + t1 * (t2 * t4 * t32 + t3 * t5 * t46))
+            + t8 * t9 * (p.i6xx * (t1 * t12 + t0 * (t13 - t14)) + t79))
+        + p.o6z * p.m6
+            * (t0 * (t2 * t4 * t16 + t3 * t5 * t71)
+                + t1 * (t2 * t5 * t71 + t3 * t4 * t71));
+    let t81 = t17 + t18;
+    let t82 = t20 - t21;
+    let t83 = t79
+        + t9
+            * (p.i6xx * (t0 * (t2 * t19 + t3 * t22) + t1 * (t2 * t22 + t3 * t81))
+                + p.i6zz * (t0 * (t2 * t81 + t3 * t82) + t1 * (t3 * t19 + t2 * t82)))
+        + p.i5zz * t78;
+    let t84 = t0 * t12 + t1 * t15;
+    let t85 = p.o6z * p.m6 * t5;
+    let t86 = p.o4z * (t60 - 2.0 * t85);
+    let t87 = p.i3yy + p.i4yy + p.i5yy + p.i6yy + t25 + t28 + t33
+        + p.o4z * (t60 - 2.0 * t85 + p.o3z * t2 * t59)
+        + p.o3z * (p.o6z * p.m6 * t12 + p.m3 * p.c3z * t2);
+    let t88 = p.i4yy + p.i5yy + p.i6yy + t33
+        + p.o6z * p.m6 * (p.o6z - t26 + p.o3z * t12);
+    let t89 = p.i4yy + p.i5yy + p.i6yy + t33 + p.o6z * p.m6 * (p.o6z - t26);
+    let t90 = t7 * t8 * t9 * t40 * v[4];
+    let t91 = p.i6yy * t6 * v[5];
+    [
+        (p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t23 + t25 + t27 + t61
+            + t1
+                * (2.0 * t3
+                    * (t5
+                        * (t0 * (2.0 * t2 * t43 + 2.0 * t3 * t45 + p.o3z * p.o6z * p.m6)
+                            + 2.0 * t1 * (t3 * (t51 - t42 + 2.0 * t52) + t2 * t45))
+                        + t0
+                            * (t2
+                                * (p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t25
+                                    + t28 + t47 + t48 + t49 + t54) + p.o3z * t56
+                                + 2.0 * t3 * t58)
+                        + t1
+                            * (t3
+                                * (p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t25
+                                    - t28 + t33 + t35 + t37 + t61) + 2.0 * t2 * t58 + t62))
+                    + t1
+                        * (p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx
+                            - p.i5zz - t23 - t25 + t28 + t47 + t48 + t49 + t54
+                            + 2.0 * t5 * (t39 + 2.0 * t41 + p.o6z * p.m6 * (p.o4z + t24))
+                            + p.o3z
+                                * (p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6) + 2.0 * t2 * t56))
+                    + 2.0 * t0
+                        * (t4 * (t51 + t63)
+                            + t6 * t8 * t9
+                                * (p.i6xx * (1.0 - 2.0 * t64)
+                                    + p.i6zz * (2.0 * t64 - 1.0))))
+            + t3
+                * (t3
+                    * (p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t25 + t28
+                        + t47 + t48 + t49 + t54 + 2.0 * t5 * t43) - 2.0 * t62
+                    + 2.0 * t2
+                        * (t6 * t8 * t9 * t44 - t57
+                            + t5 * (t4 * t50 + 2.0 * t5 * t6 * t8 * t9 * t40)))
+            + t5 * (t51 + 2.0 * t52 + 2.0 * t63)
+            + p.o2y
+                * (p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6) + 2.0 * t66 + 2.0 * t68)
+            + p.o3z * (t69 + 2.0 * t2 * (t55 + t60)) + p.o3y * (t66 + 2.0 * t68)
+            + p.o5y * p.o5y * t67 + t70) * v[0] + t76 * v[1] + t77 * v[2] + t80 * v[3]
+            + t83 * v[4] + p.i6yy * t7 * t84 * v[5],
+        t76 * v[0]
+            + (p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t23 + t25 + t28 + t33
+                + p.o3z
+                    * (t69 + 2.0 * t2 * (t55 + t60 - t85) - 2.0 * p.o6z * p.m6 * t3 * t4)
+                + t86) * v[1] + t87 * v[2] + t88 * v[3] + t90 + t91,
+        t90 + t91 + t77 * v[0] + t87 * v[1]
+            + (p.i3yy + p.i4yy + p.i5yy + p.i6yy + t25 + t28 + t33 + t86) * v[2]
+            + t89 * v[3],
+        t90 + t91 + t80 * v[0] + t88 * v[1] + t89 * v[2]
+            + (p.i4yy + p.i5yy + p.i6yy + t28 + t33) * v[3],
+        t83 * v[0] + t7 * t8 * t9 * t40 * v[1] + t7 * t8 * t9 * t40 * v[2]
+            + t7 * t8 * t9 * t40 * v[3] + (p.i5zz + t27 + t70) * v[4],
+        p.i6yy * t7 * t84 * v[0] + p.i6yy * t6 * v[1] + p.i6yy * t6 * v[2]
+            + p.i6yy * t6 * v[3] + p.i6yy * v[5],
+    ]
+}
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
 pub fn state_matrices(
     p: &Params,
@@ -3326,6 +3940,33 @@ pub fn control(
         -(1.0 / p.r_weight[4]) * t135,
         -(1.0 / p.r_weight[5]) * t134,
     ]
+}
+/// Q and R of the parameters as full symmetric matrices (a full weight's upper triangle mirrored).
+pub fn weight_matrices(p: &Params) -> ([[f64; STATE]; STATE], [[f64; DOF]; DOF]) {
+    (
+        [
+            [p.q_weight[0], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, p.q_weight[1], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, p.q_weight[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, p.q_weight[3], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, p.q_weight[4], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[5], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[6], 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[7], 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[8], 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[9], 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[10], 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[11]],
+        ],
+        [
+            [p.r_weight[0], 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, p.r_weight[1], 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, p.r_weight[2], 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, p.r_weight[3], 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, p.r_weight[4], 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, p.r_weight[5]],
+        ],
+    )
 }
 /// Packs a symmetric matrix as its row-major upper triangle (S11, S12, …, the order of eq. 32).
 pub fn pack(s: &[[f64; STATE]; STATE]) -> [f64; RICCATI] {

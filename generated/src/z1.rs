@@ -1796,6 +1796,1452 @@ pub fn gravity(p: &Params, q: &[f64; DOF]) -> [f64; DOF] {
             + t1 * (t2 * t41 + t3 * (p.g * p.m6 * t4 * t13 + p.g * p.m6 * t5 * t7 * t19)),
     ]
 }
+/// C(q, q̇)·v, the product of `coriolis_matrix` with a vector (C q̇_d of a tracker's feedforward), without forming C.
+pub fn coriolis_times(
+    p: &Params,
+    q: &[f64; DOF],
+    dq: &[f64; DOF],
+    v: &[f64; DOF],
+) -> [f64; DOF] {
+    let q2 = q[1];
+    let q3 = q[2];
+    let q4 = q[3];
+    let q5 = q[4];
+    let q6 = q[5];
+    let dq1 = dq[0];
+    let dq2 = dq[1];
+    let dq3 = dq[2];
+    let dq4 = dq[3];
+    let dq5 = dq[4];
+    let dq6 = dq[5];
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = t0 * t2;
+    let t11 = t1 * t3;
+    let t12 = t10 - t11;
+    let t13 = p.o3x * t0;
+    let t14 = -t0 * t3 - t1 * t2;
+    let t15 = p.o3x * t1;
+    let t16 = p.o4x * t2;
+    let t17 = p.o4z * t3;
+    let t18 = t0 * t2 * t4;
+    let t19 = t0 * t3 * t5;
+    let t20 = t1 * t2 * t5;
+    let t21 = t1 * t3 * t4;
+    let t22 = t18 - t19 - t20 - t21;
+    let t23 = t0 * t2 * t5;
+    let t24 = t0 * t3 * t4;
+    let t25 = t1 * t2 * t4;
+    let t26 = t1 * t3 * t5;
+    let t27 = t23 + t24 + t25 - t26;
+    let t28 = p.o4x * t0 * t2;
+    let t29 = p.o4x * t1 * t3;
+    let t30 = p.o4z * t0 * t3;
+    let t31 = p.o4z * t1 * t2;
+    let t32 = t13 + t28 - t29 + t30 + t31;
+    let t33 = t26 - t23 - t24 - t25;
+    let t34 = p.o4x * t0 * t3;
+    let t35 = p.o4x * t1 * t2;
+    let t36 = p.o4z * t0 * t2;
+    let t37 = p.o4z * t1 * t3;
+    let t38 = p.o2z - t15 - t34 - t35 + t36 - t37;
+    let t39 = t2 * t4 * t6;
+    let t40 = t3 * t5 * t6;
+    let t41 = t39 - t40;
+    let t42 = p.o5x * t2 * t4;
+    let t43 = p.o5x * t3 * t5;
+    let t44 = -t3 * t4 * t6 - t2 * t5 * t6;
+    let t45 = p.o5x * t2 * t5;
+    let t46 = p.o5x * t3 * t4;
+    let t47 = t0 * t2 * t4 * t6;
+    let t48 = t0 * t3 * t5 * t6;
+    let t49 = t1 * t2 * t5 * t6;
+    let t50 = t1 * t3 * t4 * t6;
+    let t51 = t47 - t48 - t49 - t50;
+    let t52 = t0 * t2 * t4 * t7;
+    let t53 = t0 * t3 * t5 * t7;
+    let t54 = t1 * t2 * t5 * t7;
+    let t55 = t1 * t3 * t4 * t7;
+    let t56 = t53 - t52 + t54 + t55;
+    let t57 = p.o5x * t0 * t2 * t4;
+    let t58 = p.o5x * t0 * t3 * t5;
+    let t59 = p.o5x * t1 * t2 * t5;
+    let t60 = p.o5x * t1 * t3 * t4;
+    let t61 = t13 + t28 - t29 + t30 + t31 + t57 - t58 - t59 - t60;
+    let t62 = t0 * t2 * t5 * t6;
+    let t63 = t0 * t3 * t4 * t6;
+    let t64 = t1 * t2 * t4 * t6;
+    let t65 = t1 * t3 * t5 * t6;
+    let t66 = t65 - t62 - t63 - t64;
+    let t67 = t0 * t2 * t5 * t7 + t0 * t3 * t4 * t7 + t1 * t2 * t4 * t7
+        - t1 * t3 * t5 * t7;
+    let t68 = p.o5x * t0 * t2 * t5;
+    let t69 = p.o5x * t0 * t3 * t4;
+    let t70 = p.o5x * t1 * t2 * t4;
+    let t71 = p.o5x * t1 * t3 * t5;
+    let t72 = p.o2z - t15 - t34 - t35 + t36 - t37 - t68 - t69 - t70 + t71;
+    let t73 = t2 * t4 * t7 * t8;
+    let t74 = t2 * t5 * t9;
+    let t75 = t3 * t4 * t9;
+    let t76 = t3 * t5 * t7 * t8;
+    let t77 = t74 - t73 + t75 + t76;
+    let t78 = t2 * t4 * t7 * t9;
+    let t79 = t2 * t5 * t8;
+    let t80 = t3 * t4 * t8;
+    let t81 = t3 * t5 * t7 * t9;
+    let t82 = t78 + t79 + t80 - t81;
+    let t83 = p.o6x * t2 * t4 * t6;
+    let t84 = p.o6x * t3 * t5 * t6;
+    let t85 = p.o3x + t16 + t17 + t42 - t43 + t83 - t84;
+    let t86 = t2 * t4 * t9;
+    let t87 = t2 * t5 * t7 * t8;
+    let t88 = t3 * t4 * t7 * t8;
+    let t89 = t3 * t5 * t9;
+    let t90 = t86 + t87 + t88 - t89;
+    let t91 = t2 * t4 * t8 - t2 * t5 * t7 * t9 - t3 * t4 * t7 * t9 - t3 * t5 * t8;
+    let t92 = p.o6x * t2 * t5 * t6;
+    let t93 = p.o6x * t3 * t4 * t6;
+    let t94 = p.o4z * t2 - p.o4x * t3 - t45 - t46 - t92 - t93;
+    let t95 = t0 * t2 * t4 * t7 * t8;
+    let t96 = t0 * t2 * t5 * t9;
+    let t97 = t0 * t3 * t4 * t9;
+    let t98 = t0 * t3 * t5 * t7 * t8;
+    let t99 = t1 * t2 * t4 * t9;
+    let t100 = t1 * t2 * t5 * t7 * t8;
+    let t101 = t1 * t3 * t4 * t7 * t8;
+    let t102 = t1 * t3 * t5 * t9;
+    let t103 = t96 - t95 + t97 + t98 + t99 + t100 + t101 - t102;
+    let t104 = t0 * t2 * t4 * t7 * t9;
+    let t105 = t0 * t2 * t5 * t8;
+    let t106 = t0 * t3 * t4 * t8;
+    let t107 = t0 * t3 * t5 * t7 * t9;
+    let t108 = t1 * t2 * t4 * t8;
+    let t109 = t1 * t2 * t5 * t7 * t9;
+    let t110 = t1 * t3 * t4 * t7 * t9;
+    let t111 = t1 * t3 * t5 * t8;
+    let t112 = t104 + t105 + t106 - t107 + t108 - t109 - t110 - t111;
+    let t113 = p.o6x * t0 * t2 * t4 * t6;
+    let t114 = p.o6x * t0 * t3 * t5 * t6;
+    let t115 = p.o6x * t1 * t2 * t5 * t6;
+    let t116 = p.o6x * t1 * t3 * t4 * t6;
+    let t117 = t13 + t28 - t29 + t30 + t31 + t57 - t58 - t59 - t60 + t113 - t114 - t115
+        - t116;
+    let t118 = t0 * t2 * t4 * t9;
+    let t119 = t0 * t2 * t5 * t7 * t8;
+    let t120 = t0 * t3 * t4 * t7 * t8;
+    let t121 = t0 * t3 * t5 * t9;
+    let t122 = t1 * t2 * t4 * t7 * t8;
+    let t123 = t1 * t2 * t5 * t9;
+    let t124 = t1 * t3 * t4 * t9;
+    let t125 = t1 * t3 * t5 * t7 * t8;
+    let t126 = t118 + t119 + t120 - t121 + t122 - t123 - t124 - t125;
+    let t127 = t0 * t2 * t4 * t8 - t0 * t2 * t5 * t7 * t9 - t0 * t3 * t4 * t7 * t9
+        - t0 * t3 * t5 * t8 - t1 * t2 * t4 * t7 * t9 - t1 * t2 * t5 * t8
+        - t1 * t3 * t4 * t8 + t1 * t3 * t5 * t7 * t9;
+    let t128 = p.o6x * t0 * t2 * t5 * t6;
+    let t129 = p.o6x * t0 * t3 * t4 * t6;
+    let t130 = p.o6x * t1 * t2 * t4 * t6;
+    let t131 = p.o6x * t1 * t3 * t5 * t6;
+    let t132 = p.o2z - t15 - t34 - t35 + t36 - t37 - t68 - t69 - t70 + t71 - t128 - t129
+        - t130 + t131;
+    let t133 = p.i2xz * t0;
+    let t134 = p.i2xz * t1;
+    let t135 = p.c3y * t1 * t3 - p.c3y * t0 * t2;
+    let t136 = t13 + p.c3x * t0 * t2 - p.c3x * t1 * t3 + p.c3z * t0 * t3
+        + p.c3z * t1 * t2;
+    let t137 = p.c3y * t0 * t3;
+    let t138 = p.c3y * t1 * t2;
+    let t139 = -t137 - t138;
+    let t140 = p.c3z + p.o3x * t3;
+    let t141 = -p.c3x - p.o3x * t2;
+    let t142 = p.i3xz * t14;
+    let t143 = t22 * t32;
+    let t144 = t33 * t38;
+    let t145 = p.c4x + t143 + t144;
+    let t146 = p.c4z + t27 * t32 + t22 * t38;
+    let t147 = p.c4y * t0 * t3 * t5 - p.c4y * t0 * t2 * t4 + p.c4y * t1 * t2 * t5
+        + p.c4y * t1 * t3 * t4;
+    let t148 = t22 * t145 - t33 * t146;
+    let t149 = p.c4y * t0 * t2 * t5;
+    let t150 = p.c4y * t0 * t3 * t4;
+    let t151 = p.c4y * t1 * t2 * t4;
+    let t152 = p.c4y * t1 * t3 * t5;
+    let t153 = t152 - t149 - t150 - t151;
+    let t154 = p.o3x * t2 * t4;
+    let t155 = p.o3x * t3 * t5;
+    let t156 = p.o4x * t4;
+    let t157 = p.o4z * t5;
+    let t158 = t154 - t155 + t156 - t157;
+    let t159 = p.o3x * t2 * t5;
+    let t160 = p.o3x * t3 * t4;
+    let t161 = p.o4x * t5;
+    let t162 = p.o4z * t4;
+    let t163 = t159 + t160 + t161 + t162;
+    let t164 = p.c4z + t159 + t160 + t161 + t162;
+    let t165 = t155 - p.c4x - t154 - t156 + t157;
+    let t166 = t156 - t157;
+    let t167 = t161 + t162;
+    let t168 = p.c4z + t161 + t162;
+    let t169 = t157 - p.c4x - t156;
+    let t170 = p.i4xz * t33;
+    let t171 = t56 * t61 + t67 * t72;
+    let t172 = p.c5x + t51 * t61 + t66 * t72;
+    let t173 = p.c5z + t27 * t61 + t22 * t72;
+    let t174 = t67 * t173;
+    let t175 = t22 * t171;
+    let t176 = t174 - t175;
+    let t177 = t22 * t172 - t66 * t173;
+    let t178 = t66 * t171 - t67 * t172;
+    let t179 = p.o3x * t2 * t4 * t6;
+    let t180 = p.o3x * t3 * t5 * t6;
+    let t181 = p.o4x * t4 * t6;
+    let t182 = p.o4z * t5 * t6;
+    let t183 = p.o3x * t2 * t4 * t7;
+    let t184 = p.o3x * t3 * t5 * t7;
+    let t185 = p.o4x * t4 * t7;
+    let t186 = p.o4z * t5 * t7;
+    let t187 = p.o3x * t2 * t5 * t6;
+    let t188 = p.o3x * t3 * t4 * t6;
+    let t189 = p.o4x * t5 * t6;
+    let t190 = p.o4z * t4 * t6;
+    let t191 = p.c5z * t6;
+    let t192 = t187 + t188 + t189 + t190 + t191;
+    let t193 = p.o4x * t5 * t7;
+    let t194 = p.o4z * t4 * t7;
+    let t195 = p.c5z * t7;
+    let t196 = -p.o3x * t2 * t5 * t7 - p.o3x * t3 * t4 * t7 - t193 - t194 - t195;
+    let t197 = p.c5x * t6;
+    let t198 = t155 - p.o5x - t154 - t156 + t157 - t197;
+    let t199 = t189 + t190 + t191;
+    let t200 = -t193 - t194 - t195;
+    let t201 = t157 - p.o5x - t156 - t197;
+    let t202 = -p.o5x - t197;
+    let t203 = p.i5xy * t67;
+    let t204 = p.i5xx * t66 + t203 + p.i5xz * t22;
+    let t205 = p.i5xy * t66 + p.i5yy * t67 + p.i5yz * t22;
+    let t206 = p.i5xy * t6;
+    let t207 = p.i5xx * t7 + t206;
+    let t208 = p.i5xy * t7;
+    let t209 = t208 + p.i5yy * t6;
+    let t210 = p.o6x * t7 * t7;
+    let t211 = p.o6x * t6 * t7 * t8;
+    let t212 = t112 * t117;
+    let t213 = p.o6x * t6 * t7 * t9;
+    let t214 = t127 * t132;
+    let t215 = t212 - t213 + t214;
+    let t216 = p.c6x + t51 * t117 + t210 + t66 * t132;
+    let t217 = p.c6y + t103 * t117 + t211 + t126 * t132;
+    let t218 = p.c6z + t212 - t213 + t214;
+    let t219 = t126 * t218 - t127 * t217;
+    let t220 = t127 * t216;
+    let t221 = t220 - t66 * t218;
+    let t222 = t66 * t217 - t126 * t216;
+    let t223 = t82 * t85;
+    let t224 = t91 * t94;
+    let t225 = t223 - t213 + t224;
+    let t226 = p.c6x + t210 + t41 * t85 + t44 * t94;
+    let t227 = p.c6y + t211 + t77 * t85 + t90 * t94;
+    let t228 = p.c6z - t213 + t223 + t224;
+    let t229 = t6 * t8 * t228 + t6 * t9 * t227;
+    let t230 = t6 * t9 * t226;
+    let t231 = -t230 - t7 * t228;
+    let t232 = t6 * t8 * t226;
+    let t233 = t7 * t227 - t232;
+    let t234 = p.c6y * t6 * t9;
+    let t235 = p.c6z * t6 * t8;
+    let t236 = t189 + t190 + t234 + t235;
+    let t237 = p.o4x * t4 * t9;
+    let t238 = p.o4x * t5 * t7 * t8;
+    let t239 = p.o4z * t4 * t7 * t8;
+    let t240 = p.o4z * t5 * t9;
+    let t241 = p.o5x * t9;
+    let t242 = p.o6x * t6 * t9;
+    let t243 = p.c6x * t6 * t9;
+    let t244 = p.c6z * t7;
+    let t245 = t240 - t237 - t238 - t239 - t241 - t242 - t243 - t244;
+    let t246 = p.o4x * t4 * t8;
+    let t247 = p.o4x * t5 * t7 * t9;
+    let t248 = p.o4z * t4 * t7 * t9;
+    let t249 = p.o4z * t5 * t8;
+    let t250 = p.o5x * t8;
+    let t251 = p.o6x * t6 * t8;
+    let t252 = p.c6x * t6 * t8;
+    let t253 = p.c6y * t7;
+    let t254 = t247 - t246 + t248 + t249 - t250 - t251 - t252 + t253;
+    let t255 = t234 + t235;
+    let t256 = -t241 - t242 - t243 - t244;
+    let t257 = t253 - t250 - t251 - t252;
+    let t258 = p.c6z * t9 - p.c6y * t8;
+    let t259 = p.o6x * t8;
+    let t260 = p.c6x * t8;
+    let t261 = t259 + t260;
+    let t262 = -p.o6x * t9 - p.c6x * t9;
+    let t263 = p.i6xx * t66 + p.i6xy * t126 + p.i6xz * t127;
+    let t264 = p.i6yz * t127;
+    let t265 = p.i6xy * t66 + p.i6yy * t126 + t264;
+    let t266 = p.i6xz * t66 + p.i6yz * t126 + p.i6zz * t127;
+    let t267 = p.i6xx * t7 + p.i6xy * t6 * t8 - p.i6xz * t6 * t9;
+    let t268 = p.i6yz * t6 * t9;
+    let t269 = p.i6xy * t7 + p.i6yy * t6 * t8 - t268;
+    let t270 = p.i6yz * t6 * t8;
+    let t271 = p.i6xz * t7 + t270 - p.i6zz * t6 * t9;
+    let t272 = p.i6xy * t9 + p.i6xz * t8;
+    let t273 = p.i6yz * t8;
+    let t274 = p.i6yy * t9 + t273;
+    let t275 = p.i6yz * t9;
+    let t276 = t275 + p.i6zz * t8;
+    let t277 = p.c6y * t9 + p.c6z * t8;
+    let t278 = p.i6xy * t8;
+    let t279 = p.i6xz * t9;
+    let t280 = p.i6yy - p.i6zz + p.m6 * (p.c6z * p.c6z - p.c6y * p.c6y);
+    let t281 = p.i6yz - p.m6 * p.c6y * p.c6z;
+    let t282 = t278 - t279;
+    let t283 = t7 * t282;
+    let t284 = p.i6xx * t6;
+    let t285 = p.m2 * (p.c2x * t0 + p.c2z * t1) * (p.c2z * t0 - p.c2x * t1);
+    let t286 = t0 * (t133 - p.i2xx * t1);
+    let t287 = t1 * (-t134 - p.i2xx * t0);
+    let t288 = t1 * (p.i2zz * t0 - t134);
+    let t289 = t0 * (-t133 - p.i2zz * t1);
+    let t290 = t137 + t138;
+    let t291 = t135 * t290;
+    let t292 = p.c3x * t1 * t2;
+    let t293 = p.c3x * t0 * t3;
+    let t294 = p.c3z * t1 * t3;
+    let t295 = p.c3z * t0 * t2;
+    let t296 = t135 * t139;
+    let t297 = p.m3
+        * (2.0 * t291 + 2.0 * t136 * (t295 - t15 - t292 - t293 - t294) + 2.0 * t296);
+    let t298 = t11 - t10;
+    let t299 = (p.i3xx * t14 + p.i3xz * t12) * t298;
+    let t300 = t14 * (t142 + p.i3xx * t298);
+    let t301 = t14 * (t142 + p.i3zz * t12);
+    let t302 = t12 * (p.i3xz * t298 + p.i3zz * t14);
+    let t303 = t149 + t150 + t151 - t152;
+    let t304 = t147 * t303;
+    let t305 = t33 * t145;
+    let t306 = t32 * t33;
+    let t307 = t36 - t15 - t34 - t35 - t37;
+    let t308 = t19 - t18 + t20 + t21;
+    let t309 = t38 * t308;
+    let t310 = t29 - t13 - t28 - t30 - t31;
+    let t311 = t146 * t308;
+    let t312 = t147 * t153;
+    let t313 = p.m4
+        * (2.0 * t304
+            + 2.0 * t148
+                * (t305 + t22 * (t306 + t22 * t307 + t309 + t33 * t310) - t311
+                    - t33 * (t143 + t144 + t27 * t307 + t22 * t310)) + 2.0 * t312);
+    let t314 = (p.i4xx * t33 + p.i4xz * t22) * t308;
+    let t315 = t33 * (t170 + p.i4xx * t308);
+    let t316 = t33 * (t170 + p.i4zz * t22);
+    let t317 = t22 * (p.i4xz * t308 + p.i4zz * t33);
+    let t318 = t52 - t53 - t54 - t55;
+    let t319 = t173 * t318;
+    let t320 = t22 * t61;
+    let t321 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
+    let t322 = t33 * t72;
+    let t323 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
+    let t324 = t320 + t27 * t321 + t322 + t22 * t323;
+    let t325 = t33 * t171;
+    let t326 = t61 * t67;
+    let t327 = t72 * t318;
+    let t328 = t326 + t56 * t321 + t327 + t67 * t323;
+    let t329 = t319 + t67 * t324 - t325 - t22 * t328;
+    let t330 = t33 * t172;
+    let t331 = t61 * t66;
+    let t332 = t48 - t47 + t49 + t50;
+    let t333 = t72 * t332;
+    let t334 = t331 + t51 * t321 + t333 + t66 * t323;
+    let t335 = t173 * t332;
+    let t336 = t330 + t22 * t334 - t335 - t66 * t324;
+    let t337 = t171 * t332;
+    let t338 = t172 * t318;
+    let t339 = t337 + t66 * t328 - t338 - t67 * t334;
+    let t340 = p.m5 * (2.0 * t176 * t329 + 2.0 * t177 * t336 + 2.0 * t178 * t339);
+    let t341 = t204 * t332;
+    let t342 = t66 * (p.i5xx * t332 + p.i5xy * t318 + p.i5xz * t33);
+    let t343 = t205 * t318;
+    let t344 = t67 * (p.i5xy * t332 + p.i5yy * t318 + p.i5yz * t33);
+    let t345 = t33 * (p.i5xz * t66 + p.i5yz * t67 + p.i5zz * t22);
+    let t346 = p.i5xz * t332;
+    let t347 = p.i5yz * t318;
+    let t348 = p.i5zz * t33;
+    let t349 = t22 * (t346 + t347 + t348);
+    let t350 = t95 - t96 - t97 - t98 - t99 - t100 - t101 + t102;
+    let t351 = t218 * t350;
+    let t352 = t117 * t127;
+    let t353 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130
+        + t131;
+    let t354 = t107 - t104 - t105 - t106 - t108 + t109 + t110 + t111;
+    let t355 = t132 * t354;
+    let t356 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115
+        + t116;
+    let t357 = t352 + t112 * t353 + t355 + t127 * t356;
+    let t358 = t217 * t354;
+    let t359 = t117 * t126;
+    let t360 = t132 * t350;
+    let t361 = t359 + t103 * t353 + t360 + t126 * t356;
+    let t362 = t351 + t126 * t357 - t358 - t127 * t361;
+    let t363 = t216 * t354;
+    let t364 = t66 * t117;
+    let t365 = t132 * t332;
+    let t366 = t364 + t51 * t353 + t365 + t66 * t356;
+    let t367 = t218 * t332;
+    let t368 = t363 + t127 * t366 - t367 - t66 * t357;
+    let t369 = t217 * t332;
+    let t370 = t216 * t350;
+    let t371 = t369 + t66 * t361 - t370 - t126 * t366;
+    let t372 = p.m6 * (2.0 * t219 * t362 + 2.0 * t221 * t368 + 2.0 * t222 * t371);
+    let t373 = t263 * t332;
+    let t374 = p.i6xx * t332;
+    let t375 = p.i6xy * t350;
+    let t376 = p.i6xz * t354;
+    let t377 = t66 * (t374 + t375 + t376);
+    let t378 = t265 * t350;
+    let t379 = t126 * (p.i6xy * t332 + p.i6yy * t350 + p.i6yz * t354);
+    let t380 = t266 * t354;
+    let t381 = t127 * (p.i6xz * t332 + p.i6yz * t350 + p.i6zz * t354);
+    let t382 = p.m3
+        * (2.0 * t291 + 2.0 * t296 + 2.0 * t136 * (t295 - t292 - t293 - t294));
+    let t383 = t36 - t34 - t35 - t37;
+    let t384 = t29 - t28 - t30 - t31;
+    let t385 = p.m4
+        * (2.0 * t304 + 2.0 * t312
+            + 2.0 * t148
+                * (t305 - t311 + t22 * (t306 + t309 + t22 * t383 + t33 * t384)
+                    - t33 * (t143 + t144 + t27 * t383 + t22 * t384)));
+    let t386 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
+    let t387 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
+    let t388 = t320 + t322 + t27 * t386 + t22 * t387;
+    let t389 = t326 + t327 + t56 * t386 + t67 * t387;
+    let t390 = t319 - t325 + t67 * t388 - t22 * t389;
+    let t391 = t331 + t333 + t51 * t386 + t66 * t387;
+    let t392 = t330 - t335 + t22 * t391 - t66 * t388;
+    let t393 = t337 - t338 + t66 * t389 - t67 * t391;
+    let t394 = p.m5 * (2.0 * t176 * t390 + 2.0 * t177 * t392 + 2.0 * t178 * t393);
+    let t395 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130 + t131;
+    let t396 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115 + t116;
+    let t397 = t352 + t355 + t112 * t395 + t127 * t396;
+    let t398 = t359 + t360 + t103 * t395 + t126 * t396;
+    let t399 = t351 - t358 + t126 * t397 - t127 * t398;
+    let t400 = t364 + t365 + t51 * t395 + t66 * t396;
+    let t401 = t363 - t367 + t127 * t400 - t66 * t397;
+    let t402 = t369 - t370 + t66 * t398 - t126 * t400;
+    let t403 = p.m6 * (2.0 * t219 * t399 + 2.0 * t221 * t401 + 2.0 * t222 * t402);
+    let t404 = p.m4
+        * (2.0 * t304 + 2.0 * t312
+            + 2.0 * t148 * (t305 - t311 + t22 * (t306 + t309) - t33 * (t143 + t144)));
+    let t405 = t71 - t68 - t69 - t70;
+    let t406 = t58 - t57 + t59 + t60;
+    let t407 = t320 + t322 + t27 * t405 + t22 * t406;
+    let t408 = t326 + t327 + t56 * t405 + t67 * t406;
+    let t409 = t319 - t325 + t67 * t407 - t22 * t408;
+    let t410 = t331 + t333 + t51 * t405 + t66 * t406;
+    let t411 = t330 - t335 + t22 * t410 - t66 * t407;
+    let t412 = t337 - t338 + t66 * t408 - t67 * t410;
+    let t413 = p.m5 * (2.0 * t176 * t409 + 2.0 * t177 * t411 + 2.0 * t178 * t412);
+    let t414 = t71 - t68 - t69 - t70 - t128 - t129 - t130 + t131;
+    let t415 = t58 - t57 + t59 + t60 - t113 + t114 + t115 + t116;
+    let t416 = t352 + t355 + t112 * t414 + t127 * t415;
+    let t417 = t359 + t360 + t103 * t414 + t126 * t415;
+    let t418 = t351 - t358 + t126 * t416 - t127 * t417;
+    let t419 = t364 + t365 + t51 * t414 + t66 * t415;
+    let t420 = t363 - t367 + t127 * t419 - t66 * t416;
+    let t421 = t369 - t370 + t66 * t417 - t126 * t419;
+    let t422 = p.m6 * (2.0 * t219 * t418 + 2.0 * t221 * t420 + 2.0 * t222 * t421);
+    let t423 = t62 + t63 + t64 - t65;
+    let t424 = t61 * t332 + t72 * t423;
+    let t425 = t173 * t423 - t22 * t424;
+    let t426 = t175 - t174;
+    let t427 = t66 * t424 - t172 * t423;
+    let t428 = p.m5 * (2.0 * t176 * t425 + 2.0 * t177 * t426 + 2.0 * t178 * t427);
+    let t429 = t67 * t204;
+    let t430 = t66 * (p.i5xx * t67 + p.i5xy * t423);
+    let t431 = t205 * t423;
+    let t432 = t67 * (t203 + p.i5yy * t423);
+    let t433 = p.i5xz * t67;
+    let t434 = p.i5yz * t423;
+    let t435 = t22 * (t433 + t434);
+    let t436 = t0 * t2 * t5 * t6 * t8 + t0 * t3 * t4 * t6 * t8 + t1 * t2 * t4 * t6 * t8
+        - t1 * t3 * t5 * t6 * t8;
+    let t437 = p.o6x * t0 * t3 * t5 * t7 - p.o6x * t0 * t2 * t4 * t7
+        + p.o6x * t1 * t2 * t5 * t7 + p.o6x * t1 * t3 * t4 * t7;
+    let t438 = p.o6x * t7 * t7 * t9;
+    let t439 = p.o6x * t6 * t6 * t9;
+    let t440 = t1 * t3 * t5 * t6 * t9 - t0 * t2 * t5 * t6 * t9 - t0 * t3 * t4 * t6 * t9
+        - t1 * t2 * t4 * t6 * t9;
+    let t441 = p.o6x * t0 * t2 * t5 * t7 + p.o6x * t0 * t3 * t4 * t7
+        + p.o6x * t1 * t2 * t4 * t7 - p.o6x * t1 * t3 * t5 * t7;
+    let t442 = t117
+        * (t0 * t2 * t4 * t6 * t9 - t0 * t3 * t5 * t6 * t9 - t1 * t2 * t5 * t6 * t9
+            - t1 * t3 * t4 * t6 * t9) + t112 * t437 + t438 - t439 + t132 * t440
+        + t127 * t441;
+    let t443 = p.o6x * t7 * t7 * t8;
+    let t444 = p.o6x * t6 * t6 * t8;
+    let t445 = t117
+        * (t0 * t3 * t5 * t6 * t8 - t0 * t2 * t4 * t6 * t8 + t1 * t2 * t5 * t6 * t8
+            + t1 * t3 * t4 * t6 * t8) + t103 * t437 - t443 + t444 + t132 * t436
+        + t126 * t441;
+    let t446 = t218 * t436 + t126 * t442 - t217 * t440 - t127 * t445;
+    let t447 = p.o6x * t6 * t7;
+    let t448 = t56 * t117 + t51 * t437 + 2.0 * t447 + t67 * t132 + t66 * t441;
+    let t449 = t216 * t440 + t127 * t448 - t67 * t218 - t66 * t442;
+    let t450 = t67 * t217 + t66 * t445 - t216 * t436 - t126 * t448;
+    let t451 = p.m6 * (2.0 * t219 * t446 + 2.0 * t221 * t449 + 2.0 * t222 * t450);
+    let t452 = t67 * t263;
+    let t453 = p.i6xx * t67;
+    let t454 = p.i6xy * t436;
+    let t455 = p.i6xz * t440;
+    let t456 = t66 * (t453 + t454 + t455);
+    let t457 = t265 * t436;
+    let t458 = t126 * (p.i6xy * t67 + p.i6yy * t436 + p.i6yz * t440);
+    let t459 = t266 * t440;
+    let t460 = t127 * (p.i6xz * t67 + p.i6yz * t436 + p.i6zz * t440);
+    let t461 = t121 - t118 - t119 - t120 - t122 + t123 + t124 + t125;
+    let t462 = t117 * t350 - t211 + t132 * t461;
+    let t463 = t127 * t218 + t126 * t462 - t217 * t461 - t127 * t215;
+    let t464 = t216 * t461 - t66 * t462;
+    let t465 = t66 * t215 - t220;
+    let t466 = p.m6 * (2.0 * t219 * t463 + 2.0 * t221 * t464 + 2.0 * t222 * t465);
+    let t467 = p.i6xy * t127;
+    let t468 = p.i6xz * t461;
+    let t469 = t66 * (t467 + t468);
+    let t470 = t127 * t265;
+    let t471 = t126 * (p.i6yy * t127 + p.i6yz * t461);
+    let t472 = t266 * t461;
+    let t473 = t127 * (t264 + p.i6zz * t461);
+    let t474 = p.i3xy * t298;
+    let t475 = p.i3yz * t14;
+    let t476 = t140 * t290;
+    let t477 = t135 * t141;
+    let t478 = p.i4xy * t308;
+    let t479 = p.i4yz * t33;
+    let t480 = t164 * t303;
+    let t481 = t147 * t165;
+    let t482 = t207 * t332;
+    let t483 = t209 * t318;
+    let t484 = t33 * (p.i5xz * t7 + p.i5yz * t6);
+    let t485 = t267 * t332;
+    let t486 = t269 * t350;
+    let t487 = t271 * t354;
+    let t488 = p.m3 * (t476 + t477 + p.o3x * t2 * t135 + p.o3x * t3 * t139);
+    let t489 = t154 - t155;
+    let t490 = t159 + t160;
+    let t491 = p.m4 * (t480 + t481 + t147 * t489 + t153 * t490);
+    let t492 = t179 - t180;
+    let t493 = t184 - t183;
+    let t494 = p.m5
+        * (t192 * t390 + t176 * t492 + t196 * t392 + t177 * t493 + t198 * t393
+            + t178 * t490);
+    let t495 = t85 * t91;
+    let t496 = t94 * (t81 - t78 - t79 - t80);
+    let t497 = t43 - t16 - t17 - t42 - t83 + t84;
+    let t498 = t495 + t82 * t94 + t496 + t91 * t497;
+    let t499 = t85 * t90;
+    let t500 = t73 - t74 - t75 - t76;
+    let t501 = t94 * t500;
+    let t502 = t499 + t77 * t94 + t501 + t90 * t497;
+    let t503 = t6 * t8 * t498 + t6 * t9 * t502;
+    let t504 = t44 * t85;
+    let t505 = t94 * (t40 - t39);
+    let t506 = t504 + t41 * t94 + t505 + t44 * t497;
+    let t507 = -t6 * t9 * t506 - t7 * t498;
+    let t508 = t7 * t502 - t6 * t8 * t506;
+    let t509 = p.m6
+        * (t229 * t399 + t219 * t503 + t231 * t401 + t221 * t507 + t233 * t402
+            + t222 * t508);
+    let t510 = p.m4 * (t480 + t481 + t147 * t158 + t153 * t163);
+    let t511 = t179 - t180 + t181 - t182;
+    let t512 = t184 - t183 - t185 + t186;
+    let t513 = p.m5
+        * (t192 * t409 + t176 * t511 + t196 * t411 + t177 * t512 + t198 * t412
+            + t163 * t178);
+    let t514 = -t45 - t46 - t92 - t93;
+    let t515 = t43 - t42 - t83 + t84;
+    let t516 = t495 + t496 + t82 * t514 + t91 * t515;
+    let t517 = t499 + t501 + t77 * t514 + t90 * t515;
+    let t518 = t6 * t8 * t516 + t6 * t9 * t517;
+    let t519 = t504 + t505 + t41 * t514 + t44 * t515;
+    let t520 = -t6 * t9 * t519 - t7 * t516;
+    let t521 = t7 * t517 - t6 * t8 * t519;
+    let t522 = p.m6
+        * (t229 * t418 + t219 * t518 + t231 * t420 + t221 * t520 + t233 * t421
+            + t222 * t521);
+    let t523 = -t187 - t188 - t189 - t190 - t191;
+    let t524 = p.c5x * t7 * t178;
+    let t525 = p.m5
+        * (t192 * t425 + t176 * t196 + t196 * t426 + t177 * t523 + t198 * t427 + t524);
+    let t526 = t67 * t207;
+    let t527 = p.i5xx * t6 - t208;
+    let t528 = t66 * t527;
+    let t529 = t209 * t423;
+    let t530 = t206 - p.i5yy * t7;
+    let t531 = t67 * t530;
+    let t532 = p.i5xz * t6;
+    let t533 = p.i5yz * t7;
+    let t534 = t22 * (t532 - t533);
+    let t535 = p.o6x * t3 * t5 * t7 - p.o6x * t2 * t4 * t7;
+    let t536 = p.o6x * t2 * t5 * t7 + p.o6x * t3 * t4 * t7;
+    let t537 = t438 - t439 + t85 * (t2 * t4 * t6 * t9 - t3 * t5 * t6 * t9) + t82 * t535
+        + t94 * (-t2 * t5 * t6 * t9 - t3 * t4 * t6 * t9) + t91 * t536;
+    let t538 = t444 - t443 + t85 * (t3 * t5 * t6 * t8 - t2 * t4 * t6 * t8) + t77 * t535
+        + t94 * (t2 * t5 * t6 * t8 + t3 * t4 * t6 * t8) + t90 * t536;
+    let t539 = t6 * t8 * t537 - t7 * t8 * t228 - t7 * t9 * t227 + t6 * t9 * t538;
+    let t540 = 2.0 * t447 + (t3 * t5 * t7 - t2 * t4 * t7) * t85 + t41 * t535
+        + (t3 * t4 * t7 + t2 * t5 * t7) * t94 + t44 * t536;
+    let t541 = t7 * t9 * t226 - t6 * t9 * t540 - t6 * t228 - t7 * t537;
+    let t542 = t6 * t227 + t7 * t538 + t7 * t8 * t226 - t6 * t8 * t540;
+    let t543 = p.m6
+        * (t229 * t446 + t219 * t539 + t231 * t449 + t221 * t541 + t233 * t450
+            + t222 * t542);
+    let t544 = t67 * t267;
+    let t545 = p.i6xy * t7 * t8;
+    let t546 = p.i6xz * t7 * t9;
+    let t547 = t284 - t545 + t546;
+    let t548 = t66 * t547;
+    let t549 = t269 * t436;
+    let t550 = p.i6xy * t6 - p.i6yy * t7 * t8 + p.i6yz * t7 * t9;
+    let t551 = t126 * t550;
+    let t552 = t271 * t440;
+    let t553 = p.i6xz * t6 - p.i6yz * t7 * t8 + p.i6zz * t7 * t9;
+    let t554 = t127 * t553;
+    let t555 = t85 * t500 - t211 + t94 * (t89 - t86 - t87 - t88);
+    let t556 = t6 * t8 * t555 - t6 * t9 * t228 + t6 * t8 * t227 + t6 * t9 * t225;
+    let t557 = -t232 - t7 * t555;
+    let t558 = t230 + t7 * t225;
+    let t559 = p.m6
+        * (t229 * t463 + t219 * t556 + t231 * t464 + t221 * t557 + t233 * t465
+            + t222 * t558);
+    let t560 = p.i6xy * t6 * t9;
+    let t561 = p.i6xz * t6 * t8;
+    let t562 = -t560 - t561;
+    let t563 = t66 * t562;
+    let t564 = t127 * t269;
+    let t565 = -t270 - p.i6yy * t6 * t9;
+    let t566 = t126 * t565;
+    let t567 = t271 * t461;
+    let t568 = -t268 - p.i6zz * t6 * t8;
+    let t569 = t127 * t568;
+    let t570 = p.m3 * (p.c3z * t290 - p.c3x * t135);
+    let t571 = t168 * t303;
+    let t572 = t147 * t169;
+    let t573 = p.m4 * (t571 + t572);
+    let t574 = p.m5 * (t199 * t329 + t200 * t336 + t201 * t339);
+    let t575 = p.m6 * (t236 * t362 + t245 * t368 + t254 * t371);
+    let t576 = p.m4 * (t571 + t572 + t147 * t166 + t153 * t167);
+    let t577 = t181 - t182;
+    let t578 = t186 - t185;
+    let t579 = p.m5
+        * (t199 * t409 + t176 * t577 + t200 * t411 + t177 * t578 + t201 * t412
+            + t167 * t178);
+    let t580 = p.o4x * t5 * t9 - p.o4x * t4 * t7 * t8 + p.o4z * t4 * t9
+        + p.o4z * t5 * t7 * t8;
+    let t581 = p.o4x * t4 * t7 * t9 + p.o4x * t5 * t8 + p.o4z * t4 * t8
+        - p.o4z * t5 * t7 * t9;
+    let t582 = p.m6
+        * (t236 * t418 + t219 * t577 + t245 * t420 + t221 * t580 + t254 * t421
+            + t222 * t581);
+    let t583 = -t189 - t190 - t191;
+    let t584 = p.m5
+        * (t524 + t199 * t425 + t176 * t200 + t200 * t426 + t177 * t583 + t201 * t427);
+    let t585 = p.c6y * t7 * t9;
+    let t586 = p.c6z * t7 * t8;
+    let t587 = -t193 - t194 - t585 - t586;
+    let t588 = p.o6x * t7 * t9;
+    let t589 = p.c6x * t7 * t9;
+    let t590 = p.c6z * t6;
+    let t591 = t588 - p.o4x * t5 * t6 * t8 - p.o4z * t4 * t6 * t8 + t589 - t590;
+    let t592 = p.o6x * t7 * t8;
+    let t593 = p.c6x * t7 * t8;
+    let t594 = p.c6y * t6;
+    let t595 = p.o4x * t5 * t6 * t9 + p.o4z * t4 * t6 * t9 + t592 + t593 + t594;
+    let t596 = p.m6
+        * (t236 * t446 + t219 * t587 + t245 * t449 + t221 * t591 + t254 * t450
+            + t222 * t595);
+    let t597 = p.c6y * t6 * t8 - p.c6z * t6 * t9;
+    let t598 = t219 * t597;
+    let t599 = t247 - t246 + t248 + t249 - t250 - t251 - t252;
+    let t600 = t237 + t238 + t239 - t240 + t241 + t242 + t243;
+    let t601 = p.m6
+        * (t236 * t463 + t598 + t245 * t464 + t221 * t599 + t254 * t465 + t222 * t600);
+    let t602 = p.m4 * (p.c4z * t303 - p.c4x * t147);
+    let t603 = p.m5 * (p.c5z * t6 * t329 - p.c5z * t7 * t336 + t202 * t339);
+    let t604 = p.m6 * (t255 * t362 + t256 * t368 + t257 * t371);
+    let t605 = p.m5 * (p.c5z * t6 * t390 - p.c5z * t7 * t392 + t202 * t393);
+    let t606 = p.m6 * (t255 * t399 + t256 * t401 + t257 * t402);
+    let t607 = p.m5
+        * (t524 - p.c5z * t7 * t176 + p.c5z * t6 * t425 - p.c5z * t6 * t177
+            - p.c5z * t7 * t426 + t202 * t427);
+    let t608 = -t585 - t586;
+    let t609 = t588 + t589 - t590;
+    let t610 = t592 + t593 + t594;
+    let t611 = p.m6
+        * (t255 * t446 + t219 * t608 + t256 * t449 + t221 * t609 + t257 * t450
+            + t222 * t610);
+    let t612 = -t250 - t251 - t252;
+    let t613 = t241 + t242 + t243;
+    let t614 = p.m6
+        * (t598 + t255 * t463 + t256 * t464 + t221 * t612 + t257 * t465 + t222 * t613);
+    let t615 = p.m5 * p.c5x * t336;
+    let t616 = p.m6 * (t258 * t362 + t261 * t368 + t262 * t371);
+    let t617 = t272 * t332;
+    let t618 = t274 * t350;
+    let t619 = t276 * t354;
+    let t620 = p.m5 * p.c5x * t392;
+    let t621 = p.m6 * (t258 * t399 + t261 * t401 + t262 * t402);
+    let t622 = p.m5 * p.c5x * t411;
+    let t623 = p.m6 * (t258 * t418 + t261 * t420 + t262 * t421);
+    let t624 = -t259 - t260;
+    let t625 = p.m6
+        * (t258 * t463 + t219 * t277 + t261 * t464 + t221 * t262 + t262 * t465
+            + t222 * t624);
+    let t626 = t66 * t282;
+    let t627 = t127 * t274;
+    let t628 = p.i6yy * t8 - t275;
+    let t629 = t126 * t628;
+    let t630 = t276 * t461;
+    let t631 = t273 - p.i6zz * t9;
+    let t632 = t127 * t631;
+    let t633 = p.m6 * (p.c6y * t371 - p.c6z * t368);
+    let t634 = p.m6 * (p.c6y * t402 - p.c6z * t401);
+    let t635 = p.m6 * (p.c6y * t421 - p.c6z * t420);
+    let t636 = p.m6 * (p.c6y * t450 - p.c6z * t449);
+    let t637 = p.m3 * (2.0 * p.o3x * t2 * t140 + 2.0 * p.o3x * t3 * t141);
+    let t638 = p.m4 * (2.0 * t164 * t489 + 2.0 * t165 * t490);
+    let t639 = p.m5 * (2.0 * t192 * t492 + 2.0 * t196 * t493 + 2.0 * t198 * t490);
+    let t640 = p.m6 * (2.0 * t229 * t503 + 2.0 * t231 * t507 + 2.0 * t233 * t508);
+    let t641 = p.m4 * (2.0 * t158 * t164 + 2.0 * t163 * t165);
+    let t642 = p.m5 * (2.0 * t192 * t511 + 2.0 * t196 * t512 + 2.0 * t163 * t198);
+    let t643 = p.m6 * (2.0 * t229 * t518 + 2.0 * t231 * t520 + 2.0 * t233 * t521);
+    let t644 = p.c5x * t7 * t198;
+    let t645 = p.m5 * (2.0 * t192 * t196 + 2.0 * t196 * t523 + 2.0 * t644);
+    let t646 = t6 * t207;
+    let t647 = t7 * t527;
+    let t648 = t7 * t209;
+    let t649 = t6 * t530;
+    let t650 = p.m6 * (2.0 * t229 * t539 + 2.0 * t231 * t541 + 2.0 * t233 * t542);
+    let t651 = t6 * t267;
+    let t652 = t7 * t547;
+    let t653 = t7 * t8 * t269;
+    let t654 = t6 * t8 * t550;
+    let t655 = t7 * t9 * t271;
+    let t656 = t6 * t9 * t553;
+    let t657 = p.m6 * (2.0 * t229 * t556 + 2.0 * t231 * t557 + 2.0 * t233 * t558);
+    let t658 = t7 * t562;
+    let t659 = t6 * t9 * t269;
+    let t660 = t6 * t8 * t565;
+    let t661 = t6 * t8 * t271;
+    let t662 = t6 * t9 * t568;
+    let t663 = p.m4 * (t158 * t168 + t164 * t166 + t163 * t169 + t165 * t167);
+    let t664 = p.m5
+        * (t199 * t511 + t192 * t577 + t200 * t512 + t196 * t578 + t163 * t201
+            + t167 * t198);
+    let t665 = p.m6
+        * (t236 * t518 + t229 * t577 + t245 * t520 + t231 * t580 + t254 * t521
+            + t233 * t581);
+    let t666 = p.c5x * t7 * t201;
+    let t667 = p.m5
+        * (t644 + t196 * t199 + t192 * t200 + t200 * t523 + t196 * t583 + t666);
+    let t668 = p.m6
+        * (t236 * t539 + t229 * t587 + t245 * t541 + t231 * t591 + t254 * t542
+            + t233 * t595);
+    let t669 = t229 * t597;
+    let t670 = p.m6
+        * (t236 * t556 + t669 + t245 * t557 + t231 * t599 + t254 * t558 + t233 * t600);
+    let t671 = p.m4 * (p.c4z * t489 - p.c4x * t490);
+    let t672 = p.m5 * (p.c5z * t6 * t492 - p.c5z * t7 * t493 + t202 * t490);
+    let t673 = p.m6 * (t255 * t503 + t256 * t507 + t257 * t508);
+    let t674 = p.c5x * t7 * t202;
+    let t675 = p.m5 * (t644 - p.c5z * t7 * t192 - p.c5z * t7 * t523 + t674);
+    let t676 = p.m6
+        * (t255 * t539 + t229 * t608 + t256 * t541 + t231 * t609 + t257 * t542
+            + t233 * t610);
+    let t677 = p.m6
+        * (t669 + t255 * t556 + t256 * t557 + t231 * t612 + t257 * t558 + t233 * t613);
+    let t678 = p.m5 * p.c5x * t493;
+    let t679 = p.m6 * (t258 * t503 + t261 * t507 + t262 * t508);
+    let t680 = p.m5 * p.c5x * t512;
+    let t681 = p.m6 * (t258 * t518 + t261 * t520 + t262 * t521);
+    let t682 = t6 * t272;
+    let t683 = t7 * t8 * t274;
+    let t684 = t7 * t9 * t276;
+    let t685 = p.m6
+        * (t258 * t556 + t229 * t277 + t261 * t557 + t231 * t262 + t262 * t558
+            + t233 * t624);
+    let t686 = t6 * t9 * t274;
+    let t687 = t6 * t8 * t628;
+    let t688 = t6 * t8 * t276;
+    let t689 = t6 * t9 * t631;
+    let t690 = p.m6 * (p.c6y * t508 - p.c6z * t507);
+    let t691 = p.m6 * (p.c6y * t521 - p.c6z * t520);
+    let t692 = p.m6 * (p.c6y * t542 - p.c6z * t541);
+    let t693 = p.m4 * (2.0 * t166 * t168 + 2.0 * t167 * t169);
+    let t694 = p.m5 * (2.0 * t199 * t577 + 2.0 * t200 * t578 + 2.0 * t167 * t201);
+    let t695 = p.m6 * (2.0 * t236 * t577 + 2.0 * t245 * t580 + 2.0 * t254 * t581);
+    let t696 = p.m5 * (2.0 * t666 + 2.0 * t199 * t200 + 2.0 * t200 * t583);
+    let t697 = p.m6 * (2.0 * t236 * t587 + 2.0 * t245 * t591 + 2.0 * t254 * t595);
+    let t698 = t236 * t597;
+    let t699 = p.m6 * (2.0 * t698 + 2.0 * t245 * t599 + 2.0 * t254 * t600);
+    let t700 = p.m5 * (t666 + t674 - p.c5z * t7 * t199 - p.c5z * t7 * t583);
+    let t701 = p.m6
+        * (t255 * t587 + t236 * t608 + t256 * t591 + t245 * t609 + t257 * t595
+            + t254 * t610);
+    let t702 = t255 * t597;
+    let t703 = p.m6
+        * (t698 + t702 + t256 * t599 + t245 * t612 + t257 * t600 + t254 * t613);
+    let t704 = p.m5 * p.c5x * t578;
+    let t705 = p.m6 * (t258 * t577 + t261 * t580 + t262 * t581);
+    let t706 = t258 * t597;
+    let t707 = p.m6
+        * (t706 + t236 * t277 + t261 * t599 + t245 * t262 + t262 * t600 + t254 * t624);
+    let t708 = p.m6 * (p.c6y * t581 - p.c6z * t580);
+    let t709 = p.m6 * (p.c6y * t595 - p.c6z * t591);
+    let t710 = p.m5 * p.c5x * t7 * t202;
+    let t711 = p.m6 * (2.0 * t255 * t608 + 2.0 * t256 * t609 + 2.0 * t257 * t610);
+    let t712 = p.m6 * (2.0 * t702 + 2.0 * t256 * t612 + 2.0 * t257 * t613);
+    let t713 = p.m6
+        * (t706 + t255 * t277 + t261 * t612 + t256 * t262 + t262 * t613 + t257 * t624);
+    let t714 = p.o6x * p.m6 * p.c6y * t7 * t8;
+    let t715 = p.o6x * p.m6 * p.c6z * t7 * t9;
+    let t716 = p.m6 * p.c6x * p.c6y * t7 * t8;
+    let t717 = p.m6 * p.c6x * p.c6z * t7 * t9;
+    let t718 = p.m6 * p.c6y * p.c6y * t6;
+    let t719 = p.m6 * p.c6z * p.c6z * t6;
+    let t720 = t8 * (t9 * t280 + 2.0 * t8 * t281);
+    let t721 = t9 * (t8 * t280 - 2.0 * t9 * t281);
+    let t722 = t285 - 0.5 * t286 - 0.5 * t287 - 0.5 * t288 + 0.5 * t289 + 0.5 * t297
+        + 0.5 * t299 + 0.5 * t300 + 0.5 * t301 + 0.5 * t302 + 0.5 * t313 + 0.5 * t314
+        + 0.5 * t315 + 0.5 * t316 + 0.5 * t317 + 0.5 * t340 + 0.5 * t341 + 0.5 * t342
+        + 0.5 * t343 + 0.5 * t344 + 0.5 * t345 + 0.5 * t349 + 0.5 * t372 + 0.5 * t373
+        + 0.5 * t377 + 0.5 * t378 + 0.5 * t379 + 0.5 * t380 + 0.5 * t381;
+    let t723 = 0.5 * t299 + 0.5 * t300 + 0.5 * t301 + 0.5 * t302 + 0.5 * t314
+        + 0.5 * t315 + 0.5 * t316 + 0.5 * t317 + 0.5 * t341 + 0.5 * t342 + 0.5 * t343
+        + 0.5 * t344 + 0.5 * t345 + 0.5 * t349 + 0.5 * t373 + 0.5 * t377 + 0.5 * t378
+        + 0.5 * t379 + 0.5 * t380 + 0.5 * t381 + 0.5 * t382 + 0.5 * t385 + 0.5 * t394
+        + 0.5 * t403;
+    let t724 = 0.5 * t314 + 0.5 * t315 + 0.5 * t316 + 0.5 * t317 + 0.5 * t341
+        + 0.5 * t342 + 0.5 * t343 + 0.5 * t344 + 0.5 * t345 + 0.5 * t349 + 0.5 * t373
+        + 0.5 * t377 + 0.5 * t378 + 0.5 * t379 + 0.5 * t380 + 0.5 * t381 + 0.5 * t404
+        + 0.5 * t413 + 0.5 * t422;
+    let t725 = 0.5 * t428 + 0.5 * t429 + 0.5 * t430 + 0.5 * t431 + 0.5 * t432
+        + 0.5 * t435 + 0.5 * t451 + 0.5 * t452 + 0.5 * t456 + 0.5 * t457 + 0.5 * t458
+        + 0.5 * t459 + 0.5 * t460;
+    let t726 = 0.5 * t466 + 0.5 * t469 + 0.5 * t470 + 0.5 * t471 + 0.5 * t472
+        + 0.5 * t473;
+    let t727 = t474 + t475 + t478 + t479 + t482 + t483 + t484 + t485 + t486 + t487
+        + 0.5 * t488 + 0.5 * t491 + 0.5 * t494 + 0.5 * t509 + 0.5 * t570 + 0.5 * t573
+        + 0.5 * t574 + 0.5 * t575;
+    let t728 = t478 + t479 + t482 + t483 + t484 + t485 + t486 + t487 + 0.5 * t510
+        + 0.5 * t513 + 0.5 * t522 + 0.5 * t602 + 0.5 * t603 + 0.5 * t604;
+    let t729 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 + 0.5 * t525 + 0.5 * t526
+        + 0.5 * t528 + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t543 + 0.5 * t544
+        + 0.5 * t548 + 0.5 * t549 + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 + 0.5 * t615
+        + 0.5 * t616 + 0.5 * t617 + 0.5 * t618 + 0.5 * t619;
+    let t730 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 + 0.5 * t559 + 0.5 * t563
+        + 0.5 * t564 + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t633;
+    let t731 = t478 + t479 + t482 + t483 + t484 + t485 + t486 + t487 + 0.5 * t576
+        + 0.5 * t579 + 0.5 * t582 + 0.5 * t602 + 0.5 * t605 + 0.5 * t606;
+    let t732 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 + 0.5 * t526 + 0.5 * t528
+        + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t544 + 0.5 * t548 + 0.5 * t549
+        + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 + 0.5 * t584 + 0.5 * t596 + 0.5 * t617
+        + 0.5 * t618 + 0.5 * t619 + 0.5 * t620 + 0.5 * t621;
+    let t733 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 + 0.5 * t563 + 0.5 * t564
+        + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t601 + 0.5 * t634;
+    let t734 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 + 0.5 * t526 + 0.5 * t528
+        + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t544 + 0.5 * t548 + 0.5 * t549
+        + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 + 0.5 * t607 + 0.5 * t611 + 0.5 * t617
+        + 0.5 * t618 + 0.5 * t619 + 0.5 * t622 + 0.5 * t623;
+    let t735 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 + 0.5 * t563 + 0.5 * t564
+        + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t614 + 0.5 * t635;
+    let t736 = 0.5 * t453 + 0.5 * t454 + 0.5 * t455 + 0.5 * t625 + 0.5 * t626
+        + 0.5 * t627 + 0.5 * t629 + 0.5 * t630 + 0.5 * t632 + 0.5 * t636;
+    let t737 = 0.5 * t488 + 0.5 * t491 + 0.5 * t494 + 0.5 * t509 - 0.5 * t570
+        - 0.5 * t573 - 0.5 * t574 - 0.5 * t575;
+    let t738 = 0.5 * t510 + 0.5 * t513 + 0.5 * t522 - 0.5 * t602 - 0.5 * t603
+        - 0.5 * t604;
+    let t739 = 0.5 * t525 - 0.5 * t346 - 0.5 * t347 - 0.5 * t348 + 0.5 * t526
+        + 0.5 * t528 + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t543 + 0.5 * t544
+        + 0.5 * t548 + 0.5 * t549 + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 - 0.5 * t615
+        - 0.5 * t616 - 0.5 * t617 - 0.5 * t618 - 0.5 * t619;
+    let t740 = 0.5 * t559 - 0.5 * t374 - 0.5 * t375 - 0.5 * t376 + 0.5 * t563
+        + 0.5 * t564 + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 - 0.5 * t633;
+    let t741 = 0.5 * t637 + 0.5 * t638 + 0.5 * t639 + 0.5 * t640;
+    let t742 = 0.5 * t641 + 0.5 * t642 + 0.5 * t643;
+    let t743 = 0.5 * t645 + 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649
+        + 0.5 * t650 + 0.5 * t651 + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655
+        - 0.5 * t656;
+    let t744 = 0.5 * t657 + 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661
+        - 0.5 * t662;
+    let t745 = 0.5 * t663 + 0.5 * t664 + 0.5 * t665 + 0.5 * t671 + 0.5 * t672
+        + 0.5 * t673;
+    let t746 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
+        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t667
+        + 0.5 * t668 + 0.5 * t678 + 0.5 * t679;
+    let t747 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
+        + 0.5 * t670 + 0.5 * t690;
+    let t748 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
+        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t675
+        + 0.5 * t676 + 0.5 * t680 + 0.5 * t681;
+    let t749 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
+        + 0.5 * t677 + 0.5 * t691;
+    let t750 = 0.5 * t283 + 0.5 * t284 - 0.5 * t545 + 0.5 * t546 + 0.5 * t685
+        - 0.5 * t686 + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 + 0.5 * t692;
+    let t751 = 0.5 * t570 - 0.5 * t488 - 0.5 * t491 - 0.5 * t494 - 0.5 * t509
+        + 0.5 * t573 + 0.5 * t574 + 0.5 * t575;
+    let t752 = 0.5 * t576 + 0.5 * t579 + 0.5 * t582 - 0.5 * t602 - 0.5 * t605
+        - 0.5 * t606;
+    let t753 = 0.5 * t526 - 0.5 * t346 - 0.5 * t347 - 0.5 * t348 + 0.5 * t528
+        + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t544 + 0.5 * t548 + 0.5 * t549
+        + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 + 0.5 * t584 + 0.5 * t596 - 0.5 * t617
+        - 0.5 * t618 - 0.5 * t619 - 0.5 * t620 - 0.5 * t621;
+    let t754 = 0.5 * t563 - 0.5 * t374 - 0.5 * t375 - 0.5 * t376 + 0.5 * t564
+        + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t601 - 0.5 * t634;
+    let t755 = 0.5 * t663 + 0.5 * t664 + 0.5 * t665 - 0.5 * t671 - 0.5 * t672
+        - 0.5 * t673;
+    let t756 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
+        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t667
+        + 0.5 * t668 - 0.5 * t678 - 0.5 * t679;
+    let t757 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
+        + 0.5 * t670 - 0.5 * t690;
+    let t758 = 0.5 * t693 + 0.5 * t694 + 0.5 * t695;
+    let t759 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
+        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t696
+        + 0.5 * t697;
+    let t760 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
+        + 0.5 * t699;
+    let t761 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
+        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t700
+        + 0.5 * t701 + 0.5 * t704 + 0.5 * t705;
+    let t762 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
+        + 0.5 * t703 + 0.5 * t708;
+    let t763 = 0.5 * t283 + 0.5 * t284 - 0.5 * t545 + 0.5 * t546 - 0.5 * t686
+        + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 + 0.5 * t707 + 0.5 * t709;
+    let t764 = 0.5 * t602 - 0.5 * t510 - 0.5 * t513 - 0.5 * t522 + 0.5 * t603
+        + 0.5 * t604;
+    let t765 = 0.5 * t602 - 0.5 * t576 - 0.5 * t579 - 0.5 * t582 + 0.5 * t605
+        + 0.5 * t606;
+    let t766 = 0.5 * t526 - 0.5 * t346 - 0.5 * t347 - 0.5 * t348 + 0.5 * t528
+        + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t544 + 0.5 * t548 + 0.5 * t549
+        + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 + 0.5 * t607 + 0.5 * t611 - 0.5 * t617
+        - 0.5 * t618 - 0.5 * t619 - 0.5 * t622 - 0.5 * t623;
+    let t767 = 0.5 * t563 - 0.5 * t374 - 0.5 * t375 - 0.5 * t376 + 0.5 * t564
+        + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t614 - 0.5 * t635;
+    let t768 = 0.5 * t671 - 0.5 * t663 - 0.5 * t664 - 0.5 * t665 + 0.5 * t672
+        + 0.5 * t673;
+    let t769 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
+        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t675
+        + 0.5 * t676 - 0.5 * t680 - 0.5 * t681;
+    let t770 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
+        + 0.5 * t677 - 0.5 * t691;
+    let t771 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
+        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t700
+        + 0.5 * t701 - 0.5 * t704 - 0.5 * t705;
+    let t772 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
+        + 0.5 * t703 - 0.5 * t708;
+    let t773 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
+        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + t710
+        + 0.5 * t711;
+    let t774 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
+        + 0.5 * t712;
+    let t775 = 0.5 * t283 + 0.5 * t284 - 0.5 * t545 + 0.5 * t546 - 0.5 * t686
+        + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 + 0.5 * t713 + 0.5 * t714 - 0.5 * t715
+        + 0.5 * t716 - 0.5 * t717 + 0.5 * t718 + 0.5 * t719;
+    let t776 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 - 0.5 * t525 - 0.5 * t526
+        - 0.5 * t528 - 0.5 * t529 - 0.5 * t531 - 0.5 * t534 - 0.5 * t543 - 0.5 * t544
+        - 0.5 * t548 - 0.5 * t549 - 0.5 * t551 - 0.5 * t552 - 0.5 * t554 + 0.5 * t615
+        + 0.5 * t616 + 0.5 * t617 + 0.5 * t618 + 0.5 * t619;
+    let t777 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 - 0.5 * t526 - 0.5 * t528
+        - 0.5 * t529 - 0.5 * t531 - 0.5 * t534 - 0.5 * t544 - 0.5 * t548 - 0.5 * t549
+        - 0.5 * t551 - 0.5 * t552 - 0.5 * t554 - 0.5 * t584 - 0.5 * t596 + 0.5 * t617
+        + 0.5 * t618 + 0.5 * t619 + 0.5 * t620 + 0.5 * t621;
+    let t778 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 - 0.5 * t526 - 0.5 * t528
+        - 0.5 * t529 - 0.5 * t531 - 0.5 * t534 - 0.5 * t544 - 0.5 * t548 - 0.5 * t549
+        - 0.5 * t551 - 0.5 * t552 - 0.5 * t554 - 0.5 * t607 - 0.5 * t611 + 0.5 * t617
+        + 0.5 * t618 + 0.5 * t619 + 0.5 * t622 + 0.5 * t623;
+    let t779 = 0.5 * t625 - 0.5 * t453 - 0.5 * t454 - 0.5 * t455 + 0.5 * t626
+        + 0.5 * t627 + 0.5 * t629 + 0.5 * t630 + 0.5 * t632 - 0.5 * t636;
+    let t780 = 0.5 * t648 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649 - 0.5 * t651
+        - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656 - 0.5 * t667
+        - 0.5 * t668 + 0.5 * t678 + 0.5 * t679;
+    let t781 = 0.5 * t648 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649 - 0.5 * t651
+        - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656 - 0.5 * t675
+        - 0.5 * t676 + 0.5 * t680 + 0.5 * t681;
+    let t782 = 0.5 * t283 - 0.5 * t284 + 0.5 * t545 - 0.5 * t546 + 0.5 * t685
+        - 0.5 * t686 + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 - 0.5 * t692;
+    let t783 = 0.5 * t648 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649 - 0.5 * t651
+        - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656 - 0.5 * t700
+        - 0.5 * t701 + 0.5 * t704 + 0.5 * t705;
+    let t784 = 0.5 * t283 - 0.5 * t284 + 0.5 * t545 - 0.5 * t546 - 0.5 * t686
+        + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 + 0.5 * t707 - 0.5 * t709;
+    let t785 = 0.5 * t283 - 0.5 * t284 + 0.5 * t545 - 0.5 * t546 - 0.5 * t686
+        + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 + 0.5 * t713 - 0.5 * t714 + 0.5 * t715
+        - 0.5 * t716 + 0.5 * t717 - 0.5 * t718 - 0.5 * t719;
+    let t786 = 0.5 * t720 + 0.5 * t721;
+    let t787 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 - 0.5 * t559 - 0.5 * t563
+        - 0.5 * t564 - 0.5 * t566 - 0.5 * t567 - 0.5 * t569 + 0.5 * t633;
+    let t788 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 - 0.5 * t563 - 0.5 * t564
+        - 0.5 * t566 - 0.5 * t567 - 0.5 * t569 - 0.5 * t601 + 0.5 * t634;
+    let t789 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 - 0.5 * t563 - 0.5 * t564
+        - 0.5 * t566 - 0.5 * t567 - 0.5 * t569 - 0.5 * t614 + 0.5 * t635;
+    let t790 = 0.5 * t453 + 0.5 * t454 + 0.5 * t455 - 0.5 * t625 - 0.5 * t626
+        - 0.5 * t627 - 0.5 * t629 - 0.5 * t630 - 0.5 * t632 + 0.5 * t636;
+    let t791 = 0.5 * t659 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661 + 0.5 * t662
+        - 0.5 * t670 + 0.5 * t690;
+    let t792 = 0.5 * t659 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661 + 0.5 * t662
+        - 0.5 * t677 + 0.5 * t691;
+    let t793 = 0.5 * t284 - 0.5 * t283 - 0.5 * t545 + 0.5 * t546 - 0.5 * t685
+        + 0.5 * t686 - 0.5 * t687 + 0.5 * t688 + 0.5 * t689 + 0.5 * t692;
+    let t794 = 0.5 * t659 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661 + 0.5 * t662
+        - 0.5 * t703 + 0.5 * t708;
+    let t795 = 0.5 * t284 - 0.5 * t283 - 0.5 * t545 + 0.5 * t546 + 0.5 * t686
+        - 0.5 * t687 + 0.5 * t688 + 0.5 * t689 - 0.5 * t707 + 0.5 * t709;
+    let t796 = 0.5 * t284 - 0.5 * t283 - 0.5 * t545 + 0.5 * t546 + 0.5 * t686
+        - 0.5 * t687 + 0.5 * t688 + 0.5 * t689 - 0.5 * t713 + 0.5 * t714 - 0.5 * t715
+        + 0.5 * t716 - 0.5 * t717 + 0.5 * t718 + 0.5 * t719;
+    [
+        (dq2 * t722 + dq3 * t723 + dq4 * t724 + dq5 * t725 + dq6 * t726) * v[0]
+            + (dq1 * t722
+                + dq2
+                    * (p.m2 * (p.c2y * p.c2z * t1 + p.c2x * p.c2y * t0) - p.i2xy * t0
+                        - p.i2yz * t1 + t474 + t475 + p.m3 * (t476 + t477) + t478 + t479
+                        + p.m4 * (t480 + t481)
+                        + p.m5 * (t192 * t329 + t196 * t336 + t198 * t339) + t482 + t483
+                        + t484 + p.m6 * (t229 * t362 + t231 * t368 + t233 * t371) + t485
+                        + t486 + t487) + dq3 * t727 + dq4 * t728 + dq5 * t729
+                + dq6 * t730) * v[1]
+            + (dq1 * t723 + dq2 * t727
+                + dq3
+                    * (t474 + t475 + t478 + t479 + t482 + t483 + t484 + t485 + t486
+                        + t487 + t570 + t573
+                        + p.m5 * (t199 * t390 + t200 * t392 + t201 * t393)
+                        + p.m6 * (t236 * t399 + t245 * t401 + t254 * t402)) + dq4 * t731
+                + dq5 * t732 + dq6 * t733) * v[2]
+            + (dq1 * t724 + dq2 * t728 + dq3 * t731
+                + dq4
+                    * (t478 + t479 + t482 + t483 + t484 + t485 + t486 + t487 + t602
+                        + p.m5 * (p.c5z * t6 * t409 - p.c5z * t7 * t411 + t202 * t412)
+                        + p.m6 * (t255 * t418 + t256 * t420 + t257 * t421)) + dq5 * t734
+                + dq6 * t735) * v[3]
+            + (dq1 * t725 + dq2 * t729 + dq3 * t732 + dq4 * t734
+                + dq5
+                    * (t433 + t434 + p.m5 * p.c5x * t426
+                        + p.m6 * (t258 * t446 + t261 * t449 + t262 * t450) + t67 * t272
+                        + t274 * t436 + t276 * t440) + dq6 * t736) * v[4]
+            + (dq1 * t726 + dq2 * t730 + dq3 * t733 + dq4 * t735 + dq5 * t736
+                + dq6 * (t467 + t468 + p.m6 * (p.c6y * t465 - p.c6z * t464))) * v[5],
+        (dq1
+            * (0.5 * t286 - t285 + 0.5 * t287 + 0.5 * t288 - 0.5 * t289 - 0.5 * t297
+                - 0.5 * t299 - 0.5 * t300 - 0.5 * t301 - 0.5 * t302 - 0.5 * t313
+                - 0.5 * t314 - 0.5 * t315 - 0.5 * t316 - 0.5 * t317 - 0.5 * t340
+                - 0.5 * t341 - 0.5 * t342 - 0.5 * t343 - 0.5 * t344 - 0.5 * t345
+                - 0.5 * t349 - 0.5 * t372 - 0.5 * t373 - 0.5 * t377 - 0.5 * t378
+                - 0.5 * t379 - 0.5 * t380 - 0.5 * t381) + dq3 * t737 + dq4 * t738
+            + dq5 * t739 + dq6 * t740) * v[0]
+            + (dq3 * t741 + dq4 * t742 + dq5 * t743 + dq6 * t744) * v[1]
+            + (dq1 * t737 + dq2 * t741
+                + dq3
+                    * (p.m3 * (p.o3x * p.c3z * t2 - p.o3x * p.c3x * t3)
+                        + p.m4 * (t168 * t489 + t169 * t490)
+                        + p.m5 * (t199 * t492 + t200 * t493 + t201 * t490)
+                        + p.m6 * (t236 * t503 + t245 * t507 + t254 * t508)) + dq4 * t745
+                + dq5 * t746 + dq6 * t747) * v[2]
+            + (dq1 * t738 + dq2 * t742 + dq3 * t745
+                + dq4
+                    * (p.m4 * (p.c4z * t158 - p.c4x * t163)
+                        + p.m5 * (p.c5z * t6 * t511 - p.c5z * t7 * t512 + t163 * t202)
+                        + p.m6 * (t255 * t518 + t256 * t520 + t257 * t521)) + dq5 * t748
+                + dq6 * t749) * v[3]
+            + (dq1 * t739 + dq2 * t743 + dq3 * t746 + dq4 * t748
+                + dq5
+                    * (t532 - t533 + p.m5 * p.c5x * t523
+                        + p.m6 * (t258 * t539 + t261 * t541 + t262 * t542) + t682 - t683
+                        + t684) + dq6 * t750) * v[4]
+            + (dq1 * t740 + dq2 * t744 + dq3 * t747 + dq4 * t749 + dq5 * t750
+                + dq6 * (p.m6 * (p.c6y * t558 - p.c6z * t557) - t560 - t561)) * v[5],
+        (dq1
+            * (-0.5 * t299 - 0.5 * t300 - 0.5 * t301 - 0.5 * t302 - 0.5 * t314
+                - 0.5 * t315 - 0.5 * t316 - 0.5 * t317 - 0.5 * t341 - 0.5 * t342
+                - 0.5 * t343 - 0.5 * t344 - 0.5 * t345 - 0.5 * t349 - 0.5 * t373
+                - 0.5 * t377 - 0.5 * t378 - 0.5 * t379 - 0.5 * t380 - 0.5 * t381
+                - 0.5 * t382 - 0.5 * t385 - 0.5 * t394 - 0.5 * t403) + dq2 * t751
+            + dq4 * t752 + dq5 * t753 + dq6 * t754) * v[0]
+            + (dq1 * t751 + dq2 * (-0.5 * t637 - 0.5 * t638 - 0.5 * t639 - 0.5 * t640)
+                + dq4 * t755 + dq5 * t756 + dq6 * t757) * v[1]
+            + (dq4 * t758 + dq5 * t759 + dq6 * t760) * v[2]
+            + (dq1 * t752 + dq2 * t755 + dq3 * t758
+                + dq4
+                    * (p.m4 * (p.c4z * t166 - p.c4x * t167)
+                        + p.m5 * (p.c5z * t6 * t577 - p.c5z * t7 * t578 + t167 * t202)
+                        + p.m6 * (t255 * t577 + t256 * t580 + t257 * t581)) + dq5 * t761
+                + dq6 * t762) * v[3]
+            + (dq1 * t753 + dq2 * t756 + dq3 * t759 + dq4 * t761
+                + dq5
+                    * (t532 - t533 + t682 - t683 + t684 + p.m5 * p.c5x * t583
+                        + p.m6 * (t258 * t587 + t261 * t591 + t262 * t595)) + dq6 * t763)
+                * v[4]
+            + (dq1 * t754 + dq2 * t757 + dq3 * t760 + dq4 * t762 + dq5 * t763
+                + dq6 * (p.m6 * (p.c6y * t600 - p.c6z * t599) - t560 - t561)) * v[5],
+        (dq1
+            * (-0.5 * t314 - 0.5 * t315 - 0.5 * t316 - 0.5 * t317 - 0.5 * t341
+                - 0.5 * t342 - 0.5 * t343 - 0.5 * t344 - 0.5 * t345 - 0.5 * t349
+                - 0.5 * t373 - 0.5 * t377 - 0.5 * t378 - 0.5 * t379 - 0.5 * t380
+                - 0.5 * t381 - 0.5 * t404 - 0.5 * t413 - 0.5 * t422) + dq2 * t764
+            + dq3 * t765 + dq5 * t766 + dq6 * t767) * v[0]
+            + (dq1 * t764 + dq2 * (-0.5 * t641 - 0.5 * t642 - 0.5 * t643) + dq3 * t768
+                + dq5 * t769 + dq6 * t770) * v[1]
+            + (dq1 * t765 + dq2 * t768 + dq3 * (-0.5 * t693 - 0.5 * t694 - 0.5 * t695)
+                + dq5 * t771 + dq6 * t772) * v[2] + (dq5 * t773 + dq6 * t774) * v[3]
+            + (dq1 * t766 + dq2 * t769 + dq3 * t771 + dq4 * t773
+                + dq5
+                    * (t532 - t533 + t682 - t683 + t684 - p.m5 * p.c5x * p.c5z * t6
+                        + p.m6 * (t258 * t608 + t261 * t609 + t262 * t610)) + dq6 * t775)
+                * v[4]
+            + (dq1 * t767 + dq2 * t770 + dq3 * t772 + dq4 * t774 + dq5 * t775
+                + dq6
+                    * (p.o5x * p.m6 * p.c6y * t9 - t560 - t561
+                        + p.o5x * p.m6 * p.c6z * t8 + p.o6x * p.m6 * p.c6y * t6 * t9
+                        + p.o6x * p.m6 * p.c6z * t6 * t8 + p.m6 * p.c6x * p.c6y * t6 * t9
+                        + p.m6 * p.c6x * p.c6z * t6 * t8)) * v[5],
+        (dq1
+            * (-0.5 * t428 - 0.5 * t429 - 0.5 * t430 - 0.5 * t431 - 0.5 * t432
+                - 0.5 * t435 - 0.5 * t451 - 0.5 * t452 - 0.5 * t456 - 0.5 * t457
+                - 0.5 * t458 - 0.5 * t459 - 0.5 * t460) + dq2 * t776 + dq3 * t777
+            + dq4 * t778 + dq6 * t779) * v[0]
+            + (dq1 * t776
+                + dq2
+                    * (0.5 * t648 - 0.5 * t645 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649
+                        - 0.5 * t650 - 0.5 * t651 - 0.5 * t652 + 0.5 * t653 - 0.5 * t654
+                        - 0.5 * t655 + 0.5 * t656) + dq3 * t780 + dq4 * t781
+                + dq6 * t782) * v[1]
+            + (dq1 * t777 + dq2 * t780
+                + dq3
+                    * (0.5 * t648 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649 - 0.5 * t651
+                        - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656
+                        - 0.5 * t696 - 0.5 * t697) + dq4 * t783 + dq6 * t784) * v[2]
+            + (dq1 * t778 + dq2 * t781 + dq3 * t783
+                + dq4
+                    * (0.5 * t648 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649 - 0.5 * t651
+                        - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656
+                        - t710 - 0.5 * t711) + dq6 * t785) * v[3] + dq6 * t786 * v[4]
+            + (dq1 * t779 + dq2 * t782 + dq3 * t784 + dq4 * t785 + dq5 * t786
+                + dq6
+                    * (t278 - t279 - p.o6x * p.m6 * p.c6y * t8
+                        + p.o6x * p.m6 * p.c6z * t9 - p.m6 * p.c6x * p.c6y * t8
+                        + p.m6 * p.c6x * p.c6z * t9)) * v[5],
+        (dq1
+            * (-0.5 * t466 - 0.5 * t469 - 0.5 * t470 - 0.5 * t471 - 0.5 * t472
+                - 0.5 * t473) + dq2 * t787 + dq3 * t788 + dq4 * t789 + dq5 * t790) * v[0]
+            + (dq1 * t787
+                + dq2
+                    * (0.5 * t659 - 0.5 * t657 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661
+                        + 0.5 * t662) + dq3 * t791 + dq4 * t792 + dq5 * t793) * v[1]
+            + (dq1 * t788 + dq2 * t791
+                + dq3
+                    * (0.5 * t659 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661 + 0.5 * t662
+                        - 0.5 * t699) + dq4 * t794 + dq5 * t795) * v[2]
+            + (dq1 * t789 + dq2 * t792 + dq3 * t794
+                + dq4
+                    * (0.5 * t659 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661 + 0.5 * t662
+                        - 0.5 * t712) + dq5 * t796) * v[3]
+            + (dq1 * t790 + dq2 * t793 + dq3 * t795 + dq4 * t796
+                + dq5 * (-0.5 * t720 - 0.5 * t721)) * v[4],
+    ]
+}
+/// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
+pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
+    let q2 = q[1];
+    let q3 = q[2];
+    let q4 = q[3];
+    let q5 = q[4];
+    let q6 = q[5];
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = t0 * t2 - t1 * t3;
+    let t11 = p.o3x * t0;
+    let t12 = -t0 * t3 - t1 * t2;
+    let t13 = p.o3x * t1;
+    let t14 = t0 * t2 * t4 - t0 * t3 * t5 - t1 * t2 * t5 - t1 * t3 * t4;
+    let t15 = t0 * t2 * t5;
+    let t16 = t0 * t3 * t4;
+    let t17 = t1 * t2 * t4;
+    let t18 = t1 * t3 * t5;
+    let t19 = t15 + t16 + t17 - t18;
+    let t20 = p.o4x * t0 * t2;
+    let t21 = p.o4x * t1 * t3;
+    let t22 = p.o4z * t0 * t3;
+    let t23 = p.o4z * t1 * t2;
+    let t24 = t11 + t20 - t21 + t22 + t23;
+    let t25 = t18 - t15 - t16 - t17;
+    let t26 = p.o4x * t0 * t3;
+    let t27 = p.o4x * t1 * t2;
+    let t28 = p.o4z * t0 * t2;
+    let t29 = p.o4z * t1 * t3;
+    let t30 = p.o2z - t13 - t26 - t27 + t28 - t29;
+    let t31 = t0 * t2 * t4 * t6 - t0 * t3 * t5 * t6 - t1 * t2 * t5 * t6
+        - t1 * t3 * t4 * t6;
+    let t32 = p.o5x * t0 * t2 * t4;
+    let t33 = p.o5x * t0 * t3 * t5;
+    let t34 = p.o5x * t1 * t2 * t5;
+    let t35 = p.o5x * t1 * t3 * t4;
+    let t36 = t11 + t20 - t21 + t22 + t23 + t32 - t33 - t34 - t35;
+    let t37 = t1 * t3 * t5 * t6 - t0 * t2 * t5 * t6 - t0 * t3 * t4 * t6
+        - t1 * t2 * t4 * t6;
+    let t38 = t0 * t2 * t5 * t7 + t0 * t3 * t4 * t7 + t1 * t2 * t4 * t7
+        - t1 * t3 * t5 * t7;
+    let t39 = p.o5x * t0 * t2 * t5;
+    let t40 = p.o5x * t0 * t3 * t4;
+    let t41 = p.o5x * t1 * t2 * t4;
+    let t42 = p.o5x * t1 * t3 * t5;
+    let t43 = p.o2z - t13 - t26 - t27 + t28 - t29 - t39 - t40 - t41 + t42;
+    let t44 = p.o3x + p.o4x * t2 + p.o4z * t3 + p.o5x * t2 * t4 - p.o5x * t3 * t5
+        + p.o6x * t2 * t4 * t6 - p.o6x * t3 * t5 * t6;
+    let t45 = p.o4z * t2 - p.o4x * t3 - p.o5x * t2 * t5 - p.o5x * t3 * t4
+        - p.o6x * t2 * t5 * t6 - p.o6x * t3 * t4 * t6;
+    let t46 = t11 + t20 - t21 + t22 + t23 + t32 - t33 - t34 - t35
+        + p.o6x * t0 * t2 * t4 * t6 - p.o6x * t0 * t3 * t5 * t6
+        - p.o6x * t1 * t2 * t5 * t6 - p.o6x * t1 * t3 * t4 * t6;
+    let t47 = t0 * t2 * t4 * t9 + t0 * t2 * t5 * t7 * t8 + t0 * t3 * t4 * t7 * t8
+        - t0 * t3 * t5 * t9 + t1 * t2 * t4 * t7 * t8 - t1 * t2 * t5 * t9
+        - t1 * t3 * t4 * t9 - t1 * t3 * t5 * t7 * t8;
+    let t48 = t0 * t2 * t4 * t8 - t0 * t2 * t5 * t7 * t9 - t0 * t3 * t4 * t7 * t9
+        - t0 * t3 * t5 * t8 - t1 * t2 * t4 * t7 * t9 - t1 * t2 * t5 * t8
+        - t1 * t3 * t4 * t8 + t1 * t3 * t5 * t7 * t9;
+    let t49 = p.o2z - t13 - t26 - t27 + t28 - t29 - t39 - t40 - t41 + t42
+        - p.o6x * t0 * t2 * t5 * t6 - p.o6x * t0 * t3 * t4 * t6
+        - p.o6x * t1 * t2 * t4 * t6 + p.o6x * t1 * t3 * t5 * t6;
+    let t50 = p.c2x * t0 + p.c2z * t1;
+    let t51 = p.c3y * t1 * t3 - p.c3y * t0 * t2;
+    let t52 = t11 + p.c3x * t0 * t2 - p.c3x * t1 * t3 + p.c3z * t0 * t3
+        + p.c3z * t1 * t2;
+    let t53 = -p.c3y * t0 * t3 - p.c3y * t1 * t2;
+    let t54 = p.c3z + p.o3x * t3;
+    let t55 = -p.c3x - p.o3x * t2;
+    let t56 = p.i3xy * t12;
+    let t57 = p.i3yz * t10;
+    let t58 = p.c4y * t0 * t3 * t5 - p.c4y * t0 * t2 * t4 + p.c4y * t1 * t2 * t5
+        + p.c4y * t1 * t3 * t4;
+    let t59 = t14 * (p.c4x + t14 * t24 + t25 * t30)
+        - t25 * (p.c4z + t19 * t24 + t14 * t30);
+    let t60 = p.c4y * t1 * t3 * t5 - p.c4y * t0 * t2 * t5 - p.c4y * t0 * t3 * t4
+        - p.c4y * t1 * t2 * t4;
+    let t61 = p.o3x * t2 * t4;
+    let t62 = p.o3x * t3 * t5;
+    let t63 = p.o4x * t4;
+    let t64 = p.o4z * t5;
+    let t65 = p.o4x * t5;
+    let t66 = p.o4z * t4;
+    let t67 = p.c4z + p.o3x * t2 * t5 + p.o3x * t3 * t4 + t65 + t66;
+    let t68 = t62 - p.c4x - t61 - t63 + t64;
+    let t69 = p.c4z + t65 + t66;
+    let t70 = t64 - p.c4x - t63;
+    let t71 = p.i4xy * t25;
+    let t72 = p.i4yz * t14;
+    let t73 = (t0 * t3 * t5 * t7 - t0 * t2 * t4 * t7 + t1 * t2 * t5 * t7
+        + t1 * t3 * t4 * t7) * t36 + t38 * t43;
+    let t74 = p.c5x + t31 * t36 + t37 * t43;
+    let t75 = p.c5z + t19 * t36 + t14 * t43;
+    let t76 = t38 * t75 - t14 * t73;
+    let t77 = t14 * t74 - t37 * t75;
+    let t78 = t37 * t73 - t38 * t74;
+    let t79 = p.o4x * t5 * t6;
+    let t80 = p.o4z * t4 * t6;
+    let t81 = p.c5z * t6;
+    let t82 = p.o3x * t2 * t5 * t6 + p.o3x * t3 * t4 * t6 + t79 + t80 + t81;
+    let t83 = p.o4x * t5 * t7;
+    let t84 = p.o4z * t4 * t7;
+    let t85 = p.c5z * t7;
+    let t86 = -p.o3x * t2 * t5 * t7 - p.o3x * t3 * t4 * t7 - t83 - t84 - t85;
+    let t87 = p.c5x * t6;
+    let t88 = t62 - p.o5x - t61 - t63 + t64 - t87;
+    let t89 = t79 + t80 + t81;
+    let t90 = -t83 - t84 - t85;
+    let t91 = t64 - p.o5x - t63 - t87;
+    let t92 = -p.o5x - t87;
+    let t93 = p.i5xz * t37;
+    let t94 = p.i5yz * t38;
+    let t95 = p.i5zz * t14;
+    let t96 = p.i5xx * t7 + p.i5xy * t6;
+    let t97 = p.i5xy * t7 + p.i5yy * t6;
+    let t98 = p.i5xz * t7;
+    let t99 = p.i5yz * t6;
+    let t100 = t37 * t96;
+    let t101 = t38 * t97;
+    let t102 = t14 * (t98 + t99);
+    let t103 = t7 * t96;
+    let t104 = t6 * t97;
+    let t105 = p.o6x * t7 * t7;
+    let t106 = p.o6x * t6 * t7 * t8;
+    let t107 = p.o6x * t6 * t7 * t9;
+    let t108 = p.c6x + t31 * t46 + t105 + t37 * t49;
+    let t109 = p.c6y
+        + (t0 * t2 * t5 * t9 - t0 * t2 * t4 * t7 * t8 + t0 * t3 * t4 * t9
+            + t0 * t3 * t5 * t7 * t8 + t1 * t2 * t4 * t9 + t1 * t2 * t5 * t7 * t8
+            + t1 * t3 * t4 * t7 * t8 - t1 * t3 * t5 * t9) * t46 + t106 + t47 * t49;
+    let t110 = p.c6z
+        + (t0 * t2 * t4 * t7 * t9 + t0 * t2 * t5 * t8 + t0 * t3 * t4 * t8
+            - t0 * t3 * t5 * t7 * t9 + t1 * t2 * t4 * t8 - t1 * t2 * t5 * t7 * t9
+            - t1 * t3 * t4 * t7 * t9 - t1 * t3 * t5 * t8) * t46 - t107 + t48 * t49;
+    let t111 = t47 * t110 - t48 * t109;
+    let t112 = t48 * t108 - t37 * t110;
+    let t113 = t37 * t109 - t47 * t108;
+    let t114 = p.c6x + t105 + (t2 * t4 * t6 - t3 * t5 * t6) * t44
+        + (-t3 * t4 * t6 - t2 * t5 * t6) * t45;
+    let t115 = p.c6y + t106
+        + (t2 * t5 * t9 - t2 * t4 * t7 * t8 + t3 * t4 * t9 + t3 * t5 * t7 * t8) * t44
+        + (t2 * t4 * t9 + t2 * t5 * t7 * t8 + t3 * t4 * t7 * t8 - t3 * t5 * t9) * t45;
+    let t116 = p.c6z - t107
+        + (t2 * t4 * t7 * t9 + t2 * t5 * t8 + t3 * t4 * t8 - t3 * t5 * t7 * t9) * t44
+        + (t2 * t4 * t8 - t2 * t5 * t7 * t9 - t3 * t4 * t7 * t9 - t3 * t5 * t8) * t45;
+    let t117 = t6 * t8 * t116 + t6 * t9 * t115;
+    let t118 = -t6 * t9 * t114 - t7 * t116;
+    let t119 = t7 * t115 - t6 * t8 * t114;
+    let t120 = p.c6y * t6 * t9;
+    let t121 = p.c6z * t6 * t8;
+    let t122 = t79 + t80 + t120 + t121;
+    let t123 = p.o5x * t9;
+    let t124 = p.o6x * t6 * t9;
+    let t125 = p.c6x * t6 * t9;
+    let t126 = p.c6z * t7;
+    let t127 = p.o4z * t5 * t9 - p.o4x * t4 * t9 - p.o4x * t5 * t7 * t8
+        - p.o4z * t4 * t7 * t8 - t123 - t124 - t125 - t126;
+    let t128 = p.o5x * t8;
+    let t129 = p.o6x * t6 * t8;
+    let t130 = p.c6x * t6 * t8;
+    let t131 = p.c6y * t7;
+    let t132 = p.o4x * t5 * t7 * t9 - p.o4x * t4 * t8 + p.o4z * t4 * t7 * t9
+        + p.o4z * t5 * t8 - t128 - t129 - t130 + t131;
+    let t133 = t120 + t121;
+    let t134 = -t123 - t124 - t125 - t126;
+    let t135 = t131 - t128 - t129 - t130;
+    let t136 = p.c6z * t9 - p.c6y * t8;
+    let t137 = p.o6x * t8 + p.c6x * t8;
+    let t138 = -p.o6x * t9 - p.c6x * t9;
+    let t139 = p.i6xx * t37;
+    let t140 = p.i6xy * t47;
+    let t141 = p.i6xz * t48;
+    let t142 = p.i6xx * t7;
+    let t143 = p.i6xy * t6 * t8;
+    let t144 = p.i6xz * t6 * t9;
+    let t145 = t142 + t143 - t144;
+    let t146 = p.i6xy * t7 + p.i6yy * t6 * t8 - p.i6yz * t6 * t9;
+    let t147 = p.i6xz * t7 + p.i6yz * t6 * t8 - p.i6zz * t6 * t9;
+    let t148 = p.i6xy * t9;
+    let t149 = p.i6xz * t8;
+    let t150 = t148 + t149;
+    let t151 = p.i6yy * t9 + p.i6yz * t8;
+    let t152 = p.i6yz * t9 + p.i6zz * t8;
+    let t153 = t37 * t145;
+    let t154 = t47 * t146;
+    let t155 = t48 * t147;
+    let t156 = t7 * t145;
+    let t157 = t6 * t8 * t146;
+    let t158 = t6 * t9 * t147;
+    let t159 = t7 * t150;
+    let t160 = t6 * t8 * t151;
+    let t161 = t6 * t9 * t152;
+    let t162 = p.c6z * p.c6z;
+    let t163 = p.c6y * p.c6y;
+    let t164 = p.i2yz * t0 - p.i2xy * t1
+        + p.m2 * (p.c2x * p.c2y * t1 - p.c2y * p.c2z * t0) + t56 + t57
+        + p.m3 * (t51 * t54 + t53 * t55) + t71 + t72 + p.m4 * (t58 * t67 + t60 * t68)
+        + p.m5 * (t76 * t82 + t77 * t86 + t78 * t88) + t100 + t101 + t102
+        + p.m6 * (t111 * t117 + t112 * t118 + t113 * t119) + t153 + t154 + t155;
+    let t165 = t56 + t57 + p.m3 * (p.c3z * t51 - p.c3x * t53) + t71 + t72
+        + p.m4 * (t58 * t69 + t60 * t70) + t100 + t101 + t102
+        + p.m5 * (t76 * t89 + t77 * t90 + t78 * t91) + t153 + t154 + t155
+        + p.m6 * (t111 * t122 + t112 * t127 + t113 * t132);
+    let t166 = t71 + t72 + p.m4 * (p.c4z * t58 - p.c4x * t60) + t100 + t101 + t102
+        + p.m5 * (p.c5z * t6 * t76 - p.c5z * t7 * t77 + t78 * t92) + t153 + t154 + t155
+        + p.m6 * (t111 * t133 + t112 * t134 + t113 * t135);
+    let t167 = t93 + t94 + t95 + p.m5 * p.c5x * t77
+        + p.m6 * (t111 * t136 + t112 * t137 + t113 * t138) + t37 * t150 + t47 * t151
+        + t48 * t152;
+    let t168 = t139 + t140 + t141 + p.m6 * (p.c6y * t113 - p.c6z * t112);
+    let t169 = p.i3yy + p.i4yy + p.m3 * (p.c3z * t54 - p.c3x * t55)
+        + p.m4 * (t67 * t69 + t68 * t70) + t103 + t104
+        + p.m5 * (t82 * t89 + t86 * t90 + t88 * t91) + t156 + t157 - t158
+        + p.m6 * (t117 * t122 + t118 * t127 + t119 * t132);
+    let t170 = p.i4yy + p.m4 * (p.c4z * t67 - p.c4x * t68) + t103 + t104
+        + p.m5 * (p.c5z * t6 * t82 - p.c5z * t7 * t86 + t88 * t92) + t156 + t157 - t158
+        + p.m6 * (t117 * t133 + t118 * t134 + t119 * t135);
+    let t171 = t98 + t99 + p.m5 * p.c5x * t86
+        + p.m6 * (t117 * t136 + t118 * t137 + t119 * t138) + t159 + t160 - t161;
+    let t172 = t142 + t143 - t144 + p.m6 * (p.c6y * t119 - p.c6z * t118);
+    let t173 = p.i4yy + p.m4 * (p.c4z * t69 - p.c4x * t70) + t103 + t104
+        + p.m5 * (p.c5z * t6 * t89 - p.c5z * t7 * t90 + t91 * t92) + t156 + t157 - t158
+        + p.m6 * (t122 * t133 + t127 * t134 + t132 * t135);
+    let t174 = t98 + t99 + p.m5 * p.c5x * t90 + t159 + t160 - t161
+        + p.m6 * (t122 * t136 + t127 * t137 + t132 * t138);
+    let t175 = t142 + t143 - t144 + p.m6 * (p.c6y * t132 - p.c6z * t127);
+    let t176 = t98 + t99 - p.m5 * p.c5x * p.c5z * t7 + t159 + t160 - t161
+        + p.m6 * (t133 * t136 + t134 * t137 + t135 * t138);
+    let t177 = t142 + t143 - t144 - p.o5x * p.m6 * p.c6y * t8 + p.o5x * p.m6 * p.c6z * t9
+        - p.o6x * p.m6 * p.c6y * t6 * t8 + p.o6x * p.m6 * p.c6z * t6 * t9
+        - p.m6 * p.c6x * p.c6y * t6 * t8 + p.m6 * p.c6x * p.c6z * t6 * t9
+        + p.m6 * p.c6y * p.c6y * t7 + p.m6 * p.c6z * p.c6z * t7;
+    let t178 = t148 + t149 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
+        - p.m6 * p.c6x * p.c6y * t9 - p.m6 * p.c6x * p.c6z * t8;
+    [
+        (p.i1zz + p.m1 * (p.c1y * p.c1y + p.c1x * p.c1x)
+            + p.m2 * (p.c2y * p.c2y * t0 * t0 + t50 * t50 + p.c2y * p.c2y * t1 * t1)
+            - t1 * (p.i2xz * t0 - p.i2xx * t1) + t0 * (p.i2zz * t0 - p.i2xz * t1)
+            + p.m3 * (t51 * t51 + t52 * t52 + t53 * t53)
+            + t12 * (p.i3xx * t12 + p.i3xz * t10) + t10 * (p.i3xz * t12 + p.i3zz * t10)
+            + p.m4 * (t58 * t58 + t59 * t59 + t60 * t60)
+            + t25 * (p.i4xx * t25 + p.i4xz * t14) + t14 * (p.i4xz * t25 + p.i4zz * t14)
+            + p.m5 * (t76 * t76 + t77 * t77 + t78 * t78)
+            + t37 * (p.i5xx * t37 + p.i5xy * t38 + p.i5xz * t14)
+            + t38 * (p.i5xy * t37 + p.i5yy * t38 + p.i5yz * t14)
+            + t14 * (t93 + t94 + t95) + p.m6 * (t111 * t111 + t112 * t112 + t113 * t113)
+            + t37 * (t139 + t140 + t141)
+            + t47 * (p.i6xy * t37 + p.i6yy * t47 + p.i6yz * t48)
+            + t48 * (p.i6xz * t37 + p.i6yz * t47 + p.i6zz * t48)) * v[0] + t164 * v[1]
+            + t165 * v[2] + t166 * v[3] + t167 * v[4] + t168 * v[5],
+        t164 * v[0]
+            + (p.i2yy + p.i3yy + p.i4yy + p.m2 * (p.c2z * p.c2z + p.c2x * p.c2x)
+                + p.m3 * (t54 * t54 + t55 * t55) + p.m4 * (t67 * t67 + t68 * t68)
+                + p.m5 * (t82 * t82 + t86 * t86 + t88 * t88) + t103 + t104
+                + p.m6 * (t117 * t117 + t118 * t118 + t119 * t119) + t156 + t157 - t158)
+                * v[1] + t169 * v[2] + t170 * v[3] + t171 * v[4] + t172 * v[5],
+        t165 * v[0] + t169 * v[1]
+            + (p.i3yy + p.i4yy + p.m3 * (p.c3z * p.c3z + p.c3x * p.c3x)
+                + p.m4 * (t69 * t69 + t70 * t70) + t103 + t104
+                + p.m5 * (t89 * t89 + t90 * t90 + t91 * t91) + t156 + t157 - t158
+                + p.m6 * (t122 * t122 + t127 * t127 + t132 * t132)) * v[2] + t173 * v[3]
+            + t174 * v[4] + t175 * v[5],
+        t166 * v[0] + t170 * v[1] + t173 * v[2]
+            + (p.i4yy + p.m4 * (p.c4z * p.c4z + p.c4x * p.c4x) + t103 + t104
+                + p.m5 * (p.c5z * p.c5z * t6 * t6 + p.c5z * p.c5z * t7 * t7 + t92 * t92)
+                + t156 + t157 - t158 + p.m6 * (t133 * t133 + t134 * t134 + t135 * t135))
+                * v[3] + t176 * v[4] + t177 * v[5],
+        t167 * v[0] + t171 * v[1] + t174 * v[2] + t176 * v[3]
+            + (p.i5zz + p.i6zz + p.m5 * p.c5x * p.c5x
+                + t9
+                    * (t9 * (p.i6yy - p.i6zz + p.m6 * (t162 - t163))
+                        + 2.0 * t8 * (p.i6yz - p.m6 * p.c6y * p.c6z))
+                + p.m6 * (t163 + p.c6x * p.c6x + p.o6x * (p.o6x + 2.0 * p.c6x))) * v[4]
+            + t178 * v[5],
+        t168 * v[0] + t172 * v[1] + t175 * v[2] + t177 * v[3] + t178 * v[4]
+            + (p.i6xx + p.m6 * (t162 + t163)) * v[5],
+    ]
+}
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
 pub fn state_matrices(
     p: &Params,
@@ -6882,6 +8328,33 @@ pub fn control(
                     + t3 * (p.g * p.m6 * t4 * t139 + p.g * p.m6 * t5 * t7 * t172))
             - (1.0 / p.r_weight[5]) * t237,
     ]
+}
+/// Q and R of the parameters as full symmetric matrices (a full weight's upper triangle mirrored).
+pub fn weight_matrices(p: &Params) -> ([[f64; STATE]; STATE], [[f64; DOF]; DOF]) {
+    (
+        [
+            [p.q_weight[0], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, p.q_weight[1], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, p.q_weight[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, p.q_weight[3], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, p.q_weight[4], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[5], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[6], 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[7], 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[8], 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[9], 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[10], 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, p.q_weight[11]],
+        ],
+        [
+            [p.r_weight[0], 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, p.r_weight[1], 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, p.r_weight[2], 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, p.r_weight[3], 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, p.r_weight[4], 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, p.r_weight[5]],
+        ],
+    )
 }
 /// Packs a symmetric matrix as its row-major upper triangle (S11, S12, …, the order of eq. 32).
 pub fn pack(s: &[[f64; STATE]; STATE]) -> [f64; RICCATI] {

@@ -231,6 +231,13 @@ fn docs(lines: &[&str]) -> Vec<String> {
 /// Builds the generated module of a model.
 pub fn generate(model: &mut Model) -> Module {
     let sys = System::build(model);
+    // C(q, q̇)·v and M(q)·v for an input vector v (the feedforward of a
+    // tracker: C q̇_d and M q̈_d), from the same M and C as the rest
+    let v: Vec<Id> = (0..model.dof())
+        .map(|i| model.ctx.named(&format!("v[{i}]")))
+        .collect();
+    let coriolis_v = crate::system::matvec(&mut model.ctx, &model.coriolis, &v);
+    let mass_v = crate::system::matvec(&mut model.ctx, &model.mass, &v);
     let model = &*model;
     let n = model.dof();
     let ns = 2 * n;
@@ -240,6 +247,17 @@ pub fn generate(model: &mut Model) -> Module {
     inputs.params(&mut base);
     let mut by_q = base.clone();
     inputs.q_dq(&mut by_q);
+    let mut by_qv = by_q.clone();
+    for (i, &id) in v.iter().enumerate() {
+        let k = idx(i);
+        by_qv.insert(
+            sym_of(&model.ctx, id),
+            Input::Inline {
+                expr: quote!(v[#k]),
+                arg: "v",
+            },
+        );
+    }
     let mut by_x = base.clone();
     inputs.x(&mut by_x);
     inputs.s(&mut by_x);
@@ -303,6 +321,28 @@ pub fn generate(model: &mut Model) -> Module {
                 libm: model.libm,
             },
             &by_q,
+        ),
+        (
+            FnSpec {
+                name: "coriolis_times",
+                doc: docs(&["C(q, q̇)·v, the product of `coriolis_matrix` with a vector (C q̇_d of a tracker's feedforward), without forming C."]),
+                args: vec![("p", p_ty.clone()), ("q", q_ty.clone()), ("dq", q_ty.clone()), ("v", q_ty.clone())],
+                ret: quote!([f64; DOF]),
+                shape: Shape::Vector(coriolis_v),
+                libm: model.libm,
+            },
+            &by_qv,
+        ),
+        (
+            FnSpec {
+                name: "mass_times",
+                doc: docs(&["M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M."]),
+                args: vec![("p", p_ty.clone()), ("q", q_ty.clone()), ("v", q_ty.clone())],
+                ret: quote!([f64; DOF]),
+                shape: Shape::Vector(mass_v),
+                libm: model.libm,
+            },
+            &by_qv,
         ),
         (
             FnSpec {
@@ -478,6 +518,26 @@ pub fn generate(model: &mut Model) -> Module {
         });
         quote!([#(#row),*])
     });
+    let weight_rows = |w: &Weight, field: &str, k: usize| {
+        let f = format_ident!("{}", field);
+        let rows = (0..k).map(|i| {
+            let row = (0..k).map(|j| match w {
+                Weight::Diag(_) if i == j => {
+                    let i = idx(i);
+                    quote!(p.#f[#i])
+                }
+                Weight::Diag(_) => lit(0.0),
+                Weight::Full(_) => {
+                    let (a, b) = (idx(i.min(j)), idx(i.max(j)));
+                    quote!(p.#f[#a][#b])
+                }
+            });
+            quote!([#(#row),*])
+        });
+        quote!([#(#rows),*])
+    };
+    let q_full = weight_rows(&model.q_weight, "q_weight", ns);
+    let r_full = weight_rows(&model.r_weight, "r_weight", n);
     let (dof, ns_lit, nr_lit) = (idx(n), idx(ns), idx(nr));
     let zero = lit(0.0);
     let _ = &zero;
@@ -515,6 +575,11 @@ pub fn generate(model: &mut Model) -> Module {
         }
 
         #(#fn_tokens)*
+
+        /// Q and R of the parameters as full symmetric matrices (a full weight's upper triangle mirrored).
+        pub fn weight_matrices(p: &Params) -> ([[f64; STATE]; STATE], [[f64; DOF]; DOF]) {
+            (#q_full, #r_full)
+        }
 
         /// Packs a symmetric matrix as its row-major upper triangle (S11, S12, …, the order of eq. 32).
         pub fn pack(s: &[[f64; STATE]; STATE]) -> [f64; RICCATI] {

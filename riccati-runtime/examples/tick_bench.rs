@@ -4,7 +4,12 @@
 //! --example tick_bench`). Each tick is at a state moving along a smooth
 //! path, so warm starts see realistic changes. Prints a markdown table with,
 //! for scale, the flops of one dense solve of the n(2n+1) packed Lyapunov
-//! unknowns ((2n² + n)³/3).
+//! unknowns ((2n² + n)³/3). Built with `--features flops`, it prints
+//! instead the floating-point operations per tick of the tracker's own
+//! numerics (deterministic; the generated functions it calls add the
+//! operations of `state_matrices`, `gravity`, `mass_matrix`,
+//! `coriolis_matrix` and, for `flow`/`sdre`, `riccati_rhs`/`control`,
+//! which the op-count snapshot lists).
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -71,12 +76,23 @@ fn bench<A, const N: usize, const NS: usize, const NR: usize>(
             },
         )
         .expect("tracker");
+        #[cfg(not(feature = "flops"))]
         let ns = time_ns(
             |k| {
                 black_box(t.step(&x_at(k % 1000), &r, 1e-3).expect("step"));
             },
             calls,
         );
+        #[cfg(feature = "flops")]
+        let ns = {
+            let _ = calls;
+            let ticks = 200;
+            let before = riccati_runtime::flops();
+            for k in 1..=ticks {
+                t.step(&x_at(k), &r, 1e-3).expect("step");
+            }
+            (riccati_runtime::flops() - before) as f64 / ticks as f64
+        };
         cells.push(format!("{:.0}", ns));
     }
     println!(
@@ -98,6 +114,9 @@ riccati_runtime::arm!(Z1 = generated::z1);
 riccati_runtime::arm!(Panda = generated::panda);
 
 fn main() {
+    #[cfg(feature = "flops")]
+    println!("| arm | DOF | flops/tick, discrete | flops/tick, flow | flops/tick, sdre | riccati_rhs (ns) | dense Lyapunov solve (kflop) |");
+    #[cfg(not(feature = "flops"))]
     println!("| arm | DOF | step, discrete (ns) | step, flow (ns) | step, sdre (ns) | riccati_rhs (ns) | dense Lyapunov solve (kflop) |");
     println!("|---|---|---|---|---|---|---|");
     bench(Cylindrical, "cylindrical", Default::default(), 2000);

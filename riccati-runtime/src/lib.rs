@@ -47,6 +47,8 @@ mod linalg;
 mod riccati;
 mod tracker;
 
+#[cfg(feature = "flops")]
+pub use linalg::flops;
 pub use linalg::packed_index;
 pub use tracker::{Mode, Options, Reference, Step, Tracker, TrackerError};
 
@@ -57,10 +59,10 @@ pub trait Arm<const N: usize, const NS: usize, const NR: usize> {
     type Params: Copy;
     /// The module's path, for messages.
     const NAME: &'static str;
-    /// M(q).
-    fn mass_matrix(p: &Self::Params, q: &[f64; N]) -> [[f64; N]; N];
-    /// C(q, q̇).
-    fn coriolis_matrix(p: &Self::Params, q: &[f64; N], dq: &[f64; N]) -> [[f64; N]; N];
+    /// M(q)·v.
+    fn mass_times(p: &Self::Params, q: &[f64; N], v: &[f64; N]) -> [f64; N];
+    /// C(q, q̇)·v.
+    fn coriolis_times(p: &Self::Params, q: &[f64; N], dq: &[f64; N], v: &[f64; N]) -> [f64; N];
     /// G(q).
     fn gravity(p: &Self::Params, q: &[f64; N]) -> [f64; N];
     /// A(x), B(x) of eq. 7.
@@ -70,43 +72,16 @@ pub trait Arm<const N: usize, const NS: usize, const NR: usize> {
     /// u = G − R⁻¹BᵀS(x − x_d), eq. 33.
     fn control(p: &Self::Params, x: &[f64; NS], x_ref: &[f64; NS], s: &[f64; NR]) -> [f64; N];
     /// Q and R of the parameters as full matrices.
-    fn weights(p: &Self::Params) -> ([[f64; NS]; NS], [[f64; N]; N]);
-}
-
-/// A weight field of a generated `Params`: diagonal `[f64; K]` or full
-/// `[[f64; K]; K]` (whose upper triangle the generated code reads).
-pub trait Weight<const K: usize> {
-    /// The full symmetric matrix.
-    fn dense(&self) -> [[f64; K]; K];
-}
-
-impl<const K: usize> Weight<K> for [f64; K] {
-    fn dense(&self) -> [[f64; K]; K] {
-        let mut m = [[0.0; K]; K];
-        for i in 0..K {
-            m[i][i] = self[i];
-        }
-        m
-    }
-}
-
-impl<const K: usize> Weight<K> for [[f64; K]; K] {
-    fn dense(&self) -> [[f64; K]; K] {
-        let mut m = [[0.0; K]; K];
-        for i in 0..K {
-            for j in 0..K {
-                m[i][j] = self[i.min(j)][i.max(j)];
-            }
-        }
-        m
-    }
+    fn weight_matrices(p: &Self::Params) -> ([[f64; NS]; NS], [[f64; N]; N]);
 }
 
 /// Declares a unit type that implements [`Arm`] for a generated module:
 /// `riccati_runtime::arm!(pub Panda = generated::panda);`, or for a module
 /// copied into your crate, `riccati_runtime::arm!(Panda = crate::panda);`.
-/// The module needs only the functions every generated module has (the
-/// Jacobians are not used, so `jacobians: false` modules work).
+/// The module needs only functions every generated module has
+/// (`state_matrices`, `gravity`, `mass_times`, `coriolis_times`,
+/// `riccati_rhs`, `control`, `weight_matrices`; no Jacobians, so
+/// `jacobians: false` modules work).
 #[macro_export]
 macro_rules! arm {
     ($(#[$meta:meta])* $vis:vis $name:ident = $($m:ident)::+) => {
@@ -118,18 +93,20 @@ macro_rules! arm {
         impl $crate::Arm<{ $($m)::+::DOF }, { $($m)::+::STATE }, { $($m)::+::RICCATI }> for $name {
             type Params = $($m)::+::Params;
             const NAME: &'static str = stringify!($($m)::+);
-            fn mass_matrix(
+            fn mass_times(
                 p: &Self::Params,
                 q: &[f64; $($m)::+::DOF],
-            ) -> [[f64; $($m)::+::DOF]; $($m)::+::DOF] {
-                $($m)::+::mass_matrix(p, q)
+                v: &[f64; $($m)::+::DOF],
+            ) -> [f64; $($m)::+::DOF] {
+                $($m)::+::mass_times(p, q, v)
             }
-            fn coriolis_matrix(
+            fn coriolis_times(
                 p: &Self::Params,
                 q: &[f64; $($m)::+::DOF],
                 dq: &[f64; $($m)::+::DOF],
-            ) -> [[f64; $($m)::+::DOF]; $($m)::+::DOF] {
-                $($m)::+::coriolis_matrix(p, q, dq)
+                v: &[f64; $($m)::+::DOF],
+            ) -> [f64; $($m)::+::DOF] {
+                $($m)::+::coriolis_times(p, q, dq, v)
             }
             fn gravity(p: &Self::Params, q: &[f64; $($m)::+::DOF]) -> [f64; $($m)::+::DOF] {
                 $($m)::+::gravity(p, q)
@@ -158,16 +135,13 @@ macro_rules! arm {
             ) -> [f64; $($m)::+::DOF] {
                 $($m)::+::control(p, x, x_ref, s)
             }
-            fn weights(
+            fn weight_matrices(
                 p: &Self::Params,
             ) -> (
                 [[f64; $($m)::+::STATE]; $($m)::+::STATE],
                 [[f64; $($m)::+::DOF]; $($m)::+::DOF],
             ) {
-                (
-                    $crate::Weight::<{ $($m)::+::STATE }>::dense(&p.q_weight),
-                    $crate::Weight::<{ $($m)::+::DOF }>::dense(&p.r_weight),
-                )
+                $($m)::+::weight_matrices(p)
             }
         }
     };

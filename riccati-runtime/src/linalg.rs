@@ -6,6 +6,27 @@
 
 pub(crate) type Mat<const R: usize, const C: usize> = [[f64; C]; R];
 
+#[cfg(feature = "flops")]
+static FLOPS: core::sync::atomic::AtomicU64 = core::sync::atomic::AtomicU64::new(0);
+
+/// Adds `n` floating-point operations to the counter (feature `flops`; a
+/// no-op otherwise).
+#[inline(always)]
+pub(crate) fn count(n: usize) {
+    #[cfg(feature = "flops")]
+    FLOPS.fetch_add(n as u64, core::sync::atomic::Ordering::Relaxed);
+    #[cfg(not(feature = "flops"))]
+    let _ = n;
+}
+
+/// Floating-point operations counted so far by the tracker's numerics
+/// (additions, multiplications, divisions, square roots; comparisons and
+/// the generated functions it calls are not counted).
+#[cfg(feature = "flops")]
+pub fn flops() -> u64 {
+    FLOPS.load(core::sync::atomic::Ordering::Relaxed)
+}
+
 pub(crate) fn zeros<const R: usize, const C: usize>() -> Mat<R, C> {
     [[0.0; C]; R]
 }
@@ -23,15 +44,18 @@ pub(crate) fn mul<const R: usize, const K: usize, const C: usize>(
     b: &Mat<K, C>,
 ) -> Mat<R, C> {
     let mut out = zeros::<R, C>();
+    let mut n = 0;
     for (o, ar) in out.iter_mut().zip(a) {
         for (&aik, br) in ar.iter().zip(b) {
             if aik != 0.0 {
+                n += 2 * C;
                 for (oj, &bkj) in o.iter_mut().zip(br) {
                     *oj += aik * bkj;
                 }
             }
         }
     }
+    count(n);
     out
 }
 
@@ -41,15 +65,18 @@ pub(crate) fn tmul<const K: usize, const R: usize, const C: usize>(
     b: &Mat<K, C>,
 ) -> Mat<R, C> {
     let mut out = zeros::<R, C>();
+    let mut n = 0;
     for (ar, br) in a.iter().zip(b) {
         for (o, &aki) in out.iter_mut().zip(ar) {
             if aki != 0.0 {
+                n += 2 * C;
                 for (oj, &bkj) in o.iter_mut().zip(br) {
                     *oj += aki * bkj;
                 }
             }
         }
     }
+    count(n);
     out
 }
 
@@ -64,6 +91,7 @@ pub(crate) fn transpose<const R: usize, const C: usize>(a: &Mat<R, C>) -> Mat<C,
 }
 
 pub(crate) fn add<const R: usize, const C: usize>(a: &Mat<R, C>, b: &Mat<R, C>) -> Mat<R, C> {
+    count(R * C);
     let mut out = *a;
     for (o, br) in out.iter_mut().zip(b) {
         for (x, &y) in o.iter_mut().zip(br) {
@@ -74,6 +102,7 @@ pub(crate) fn add<const R: usize, const C: usize>(a: &Mat<R, C>, b: &Mat<R, C>) 
 }
 
 pub(crate) fn scale<const R: usize, const C: usize>(a: &Mat<R, C>, k: f64) -> Mat<R, C> {
+    count(R * C);
     let mut out = *a;
     for v in out.iter_mut().flatten() {
         *v *= k;
@@ -150,6 +179,7 @@ impl<const K: usize> Lu<K> {
             a.swap(c, piv);
             perm.swap(c, piv);
             let inv = 1.0 / a[c][c];
+            count(1 + (K - c - 1) * (1 + 2 * (K - c - 1)));
             let pivot_row = a[c];
             for row in a.iter_mut().skip(c + 1) {
                 let f = row[c] * inv;
@@ -165,6 +195,7 @@ impl<const K: usize> Lu<K> {
     }
 
     pub(crate) fn solve_vec(&self, b: &[f64; K]) -> [f64; K] {
+        count(2 * K * K);
         let mut y = [0.0; K];
         for i in 0..K {
             let mut s = b[self.perm[i]];
@@ -185,6 +216,7 @@ impl<const K: usize> Lu<K> {
 
     /// A⁻¹ B for a K × C right-hand side.
     pub(crate) fn solve<const C: usize>(&self, b: &Mat<K, C>) -> Mat<K, C> {
+        count(2 * K * K * C);
         let mut x = zeros::<K, C>();
         for (i, xi) in x.iter_mut().enumerate() {
             *xi = b[self.perm[i]];
@@ -239,6 +271,7 @@ pub(crate) fn is_positive<const K: usize>(a: &Mat<K, K>, strict: bool) -> bool {
     }
     // Semi-definite: factor a + δI, δ a rounding-level shift.
     let shift = if strict { 0.0 } else { 1e-10 * scale };
+    count(K * K * K / 3 + K * K);
     let mut l = zeros::<K, K>();
     for j in 0..K {
         let mut d = a[j][j] + shift;
@@ -340,12 +373,116 @@ pub(crate) fn lyapunov<const K: usize, const P: usize>(
             if row >= P {
                 return None;
             }
+            count(2 * K);
             for k in 0..K {
                 // (Lᵀ X)_ij = Σ_k L_ki X_kj, (X L)_ij = Σ_k X_ik L_kj
                 sys[row][packed_index(K, k, j)] += l[k][i];
                 sys[row][packed_index(K, i, k)] += l[k][j];
             }
             rhs[row] = -w[i][j];
+            row += 1;
+        }
+    }
+    let x = Lu::new(sys)?.solve_vec(&rhs);
+    let out = unpack::<K, P>(&x);
+    all_finite(&out).then_some(out)
+}
+
+/// Solves Lᵀ X + X L = −W for a Hurwitz L by the Cayley transform and the
+/// squared Smith iteration, in K × K products only: with U = (L − pI)⁻¹,
+/// Ã = U(L + pI) and W̃ = 2p UᵀWU, X − ÃᵀXÃ = W̃, so X = Σ (Ãᵀ)ᵏ W̃ Ãᵏ,
+/// summed by doubling (Xₖ₊₁ = Xₖ + AₖᵀXₖAₖ, Aₖ₊₁ = Aₖ²). The shift p is the
+/// geometric mean of the estimates ‖L‖₁ and 1/‖L⁻¹‖₁ of the largest and
+/// smallest |λ(L)|, which makes ρ(Ã) = max |(λ + p)/(λ − p)| small for a
+/// real spectrum between them. `None` when L is singular, when Ã does not
+/// contract within `max_steps` doublings (L not Hurwitz, or eigenvalues
+/// too near the imaginary axis), or on a non-finite value.
+pub(crate) fn lyapunov_smith<const K: usize>(
+    l: &Mat<K, K>,
+    w: &Mat<K, K>,
+    max_steps: usize,
+) -> Option<Mat<K, K>> {
+    let eye = identity::<K>();
+    let big = norm1(l);
+    let l_inv = Lu::new(*l)?.solve(&eye);
+    let small = 1.0 / norm1(&l_inv);
+    if !(big.is_finite() && small.is_finite() && small > 0.0) {
+        return None;
+    }
+    let p = sqrt(big * small);
+    let mut lm = *l;
+    let mut lp = *l;
+    for i in 0..K {
+        lm[i][i] -= p;
+        lp[i][i] += p;
+    }
+    let u = Lu::new(lm)?.solve(&eye);
+    let a = mul(&u, &lp);
+    let w_tilde = scale(&tmul(&u, &mul(w, &u)), 2.0 * p);
+    stein_smith(&a, &w_tilde, max_steps)
+}
+
+/// Solves X − Aᵀ X A = W for ρ(A) < 1 by the squared Smith iteration
+/// (Xₖ₊₁ = Xₖ + AₖᵀXₖAₖ, Aₖ₊₁ = Aₖ², X₀ = W, A₀ = A): 3 K × K products a
+/// step, each step squaring the contraction. `None` when it has not settled
+/// after `max_steps` steps or meets a non-finite value.
+pub(crate) fn stein_smith<const K: usize>(
+    a: &Mat<K, K>,
+    w: &Mat<K, K>,
+    max_steps: usize,
+) -> Option<Mat<K, K>> {
+    let mut a = *a;
+    let mut x = *w;
+    for _ in 0..max_steps {
+        let step = mul(&tmul(&a, &x), &a);
+        let change = max_abs(&step) / max_abs(&x).max(f64::MIN_POSITIVE);
+        x = add(&x, &step);
+        if !change.is_finite() {
+            return None;
+        }
+        if change < 1e-17 {
+            symmetrize(&mut x);
+            return all_finite(&x).then_some(x);
+        }
+        a = mul(&a, &a);
+    }
+    None
+}
+
+/// Solves X − Lᵀ X L = W (the Stein, or discrete Lyapunov, equation) for
+/// the symmetric X as a dense system in the P packed unknowns. `None` when
+/// it is singular (L has eigenvalues with λᵢλⱼ = 1).
+pub(crate) fn stein<const K: usize, const P: usize>(
+    l: &Mat<K, K>,
+    w: &Mat<K, K>,
+) -> Option<Mat<K, K>> {
+    let mut sys = zeros::<P, P>();
+    let mut rhs = [0.0; P];
+    let mut row = 0;
+    for i in 0..K {
+        for j in i..K {
+            if row >= P {
+                return None;
+            }
+            sys[row][row] += 1.0;
+            count(3 * K * K);
+            // (Lᵀ X L)_ij = Σ_kl L_ki X_kl L_lj, X_kl = X_lk packed once
+            for k in 0..K {
+                let lki = l[k][i];
+                let lkj = l[k][j];
+                if lki == 0.0 && lkj == 0.0 {
+                    continue;
+                }
+                for m in k..K {
+                    let c = if m == k {
+                        lki * lkj
+                    } else {
+                        lki * l[m][j] + l[m][i] * lkj
+                    };
+                    sys[row][packed_index(K, k, m)] -= c;
+                }
+            }
+            rhs[row] = w[i][j];
             row += 1;
         }
     }
@@ -402,11 +539,65 @@ mod tests {
     }
 
     #[test]
+    fn smith_matches_the_dense_lyapunov_solve() {
+        let l = [[-1.0, 2.0, 0.0], [0.0, -30.0, 1.0], [0.5, 0.0, -200.0]];
+        let w = [[2.0, 0.1, 0.0], [0.1, 1.0, 0.3], [0.0, 0.3, 4.0]];
+        let dense = lyapunov::<3, 6>(&l, &w).unwrap();
+        let smith = lyapunov_smith(&l, &w, 64).unwrap();
+        let mut d = 0.0f64;
+        for i in 0..3 {
+            for j in 0..3 {
+                d = d.max((dense[i][j] - smith[i][j]).abs());
+            }
+        }
+        assert!(d < 1e-14 * max_abs(&dense), "{d:e}");
+        // not Hurwitz: refused
+        let unstable = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -2.0]];
+        assert!(lyapunov_smith(&unstable, &w, 64).is_none());
+    }
+
+    #[test]
+    fn stein_residual_vanishes() {
+        let l = [[0.5, 0.2, 0.0], [0.1, -0.3, 0.4], [0.0, 0.2, 0.8]];
+        let w = [[2.0, 0.1, 0.0], [0.1, 1.0, 0.3], [0.0, 0.3, 4.0]];
+        let x = stein::<3, 6>(&l, &w).unwrap();
+        let ltxl = mul(&tmul(&l, &x), &l);
+        let mut r = x;
+        for i in 0..3 {
+            for j in 0..3 {
+                r[i][j] -= ltxl[i][j] + w[i][j];
+            }
+        }
+        assert!(max_abs(&r) < 1e-13, "{r:?}");
+    }
+
+    #[test]
     fn definiteness() {
         assert!(is_positive(&[[1.0, 0.0], [0.0, 0.0]], false));
         assert!(!is_positive(&[[1.0, 0.0], [0.0, 0.0]], true));
         assert!(!is_positive(&[[1.0, 2.0], [2.0, 1.0]], false));
         assert!(!is_positive(&[[1.0, 0.5], [0.0, 1.0]], false));
         assert!(is_positive(&[[2.0, 1.0], [1.0, 2.0]], true));
+    }
+}
+
+#[cfg(all(test, feature = "flops"))]
+mod flop_tests {
+    use super::*;
+
+    #[test]
+    fn an_lu_factorization_counts_two_thirds_k_cubed() {
+        let mut a = identity::<30>();
+        for (i, r) in a.iter_mut().enumerate() {
+            for (j, v) in r.iter_mut().enumerate() {
+                *v += 1.0 / (1.0 + i as f64 + 2.0 * j as f64);
+            }
+        }
+        let before = flops();
+        let _ = Lu::new(a).unwrap();
+        let n = flops() - before;
+        // Σ_m m(1 + 2m) for m < 30, plus one reciprocal per column
+        let want: u64 = (0..30u64).map(|m| m * (1 + 2 * m)).sum::<u64>() + 30;
+        assert_eq!(n, want);
     }
 }

@@ -179,7 +179,9 @@ fn accept<const K: usize>(
 }
 
 /// Newton–Kleinman from `s`: Acᵀ X + X Ac = −(Q + S G S), Ac = A − G S,
-/// until the relative change is below 1e-12 (at most `steps` steps).
+/// until the relative change is below 1e-7 (convergence is quadratic, so
+/// the error is then about its square; the residual is checked after) or
+/// `steps` steps.
 pub(crate) fn newton_kleinman<const K: usize, const P: usize>(
     a: &Mat<K, K>,
     g: &Mat<K, K>,
@@ -196,19 +198,55 @@ pub(crate) fn newton_kleinman<const K: usize, const P: usize>(
             }
         }
         let w = add(q, &mul(&s, &gs));
-        let next = lyapunov::<K, P>(&ac, &w).ok_or(SolveError::Singular)?;
+        let next = solve_lyapunov::<K, P>(&ac, &w)?;
         let mut diff = next;
         for (d, o) in diff.iter_mut().flatten().zip(s.iter().flatten()) {
             *d -= o;
         }
         let change = max_abs(&diff) / max_abs(&next).max(f64::MIN_POSITIVE);
         s = next;
-        if change < 1e-12 {
-            break;
+        if !change.is_finite() {
+            return Err(SolveError::Singular);
+        }
+        if change < 1e-7 {
+            return accept(a, g, q, s);
         }
     }
-    accept(a, g, q, s)
+    Err(SolveError::NoConvergence)
 }
+
+/// Lᵀ X + X L = −W: by the Smith doubling iteration (K × K products, ≈ 6K³
+/// flops a step) from 4 joints (K ≥ 8) on, where it is cheaper than the dense
+/// solve in the K(K+1)/2 packed unknowns (≈ K⁶/12 flops), falling back to
+/// the dense solve when L is not Hurwitz enough for the doubling to settle.
+fn solve_lyapunov<const K: usize, const P: usize>(
+    l: &Mat<K, K>,
+    w: &Mat<K, K>,
+) -> Result<Mat<K, K>, SolveError> {
+    if K >= SMITH_FROM {
+        if let Some(x) = crate::linalg::lyapunov_smith(l, w, 40) {
+            return Ok(x);
+        }
+    }
+    lyapunov::<K, P>(l, w).ok_or(SolveError::Singular)
+}
+
+/// X − Lᵀ X L = W: by the squared Smith iteration from 4 joints on, the
+/// dense packed solve below (and as the fallback), as [`solve_lyapunov`].
+fn solve_stein<const K: usize, const P: usize>(
+    l: &Mat<K, K>,
+    w: &Mat<K, K>,
+) -> Result<Mat<K, K>, SolveError> {
+    if K >= SMITH_FROM {
+        if let Some(x) = crate::linalg::stein_smith(l, w, 40) {
+            return Ok(x);
+        }
+    }
+    crate::linalg::stein::<K, P>(l, w).ok_or(SolveError::Singular)
+}
+
+/// State size from which [`solve_lyapunov`] tries the Smith iteration first.
+const SMITH_FROM: usize = 8;
 
 /// One linearly implicit (Rosenbrock–Euler) step of length h of
 /// Ṡ = F(S) = Q − S G S + S A + Aᵀ S: (I − h F'(S)) ΔS = h F(S), with
@@ -229,7 +267,7 @@ pub(crate) fn flow_step<const K: usize, const P: usize>(
         }
         r[i] -= 0.5 / h;
     }
-    let delta = lyapunov::<K, P>(&l, f).ok_or(SolveError::Singular)?;
+    let delta = solve_lyapunov::<K, P>(&l, f)?;
     let mut next = add(s, &delta);
     symmetrize(&mut next);
     if all_finite(&next) {
@@ -239,8 +277,9 @@ pub(crate) fn flow_step<const K: usize, const P: usize>(
     }
 }
 
-/// Zero-order hold over h: (e^{Ah}, ∫₀ʰ e^{As} ds), by a degree-14 Taylor
-/// polynomial on h/2^k with ‖A‖₁ h/2^k ≤ 1/2, then k doublings
+/// Zero-order hold over h: (e^{Ah}, ∫₀ʰ e^{As} ds), by a Taylor polynomial
+/// on τ = h/2^k with θ = ‖A‖₁ τ ≤ 1/2, of the lowest degree p whose
+/// truncation bound θ^(p+1)/(p+1)! is below 1e-17, then k doublings
 /// (E(2τ) = E(τ)², Γ(2τ) = Γ(τ) + E(τ)Γ(τ)).
 pub(crate) fn zoh<const K: usize>(a: &Mat<K, K>, h: f64) -> Option<(Mat<K, K>, Mat<K, K>)> {
     let n = norm1(a) * h;
@@ -254,16 +293,22 @@ pub(crate) fn zoh<const K: usize>(a: &Mat<K, K>, h: f64) -> Option<(Mat<K, K>, M
         nt *= 0.5;
         tau *= 0.5;
         k += 1;
-        if k > 1000 {
+        if k > 1100 {
             return None;
         }
     }
+    let mut degree = 1usize;
+    let mut bound = nt * nt / 2.0;
+    while bound > 1e-17 && degree < 20 {
+        degree += 1;
+        bound *= nt / (degree + 1) as f64;
+    }
     let at = scale(a, tau);
-    // E = Σ X^i / i!, Γ/τ = Σ X^i / (i+1)!, X = Aτ, i ≤ 14 (Horner)
+    // E = Σ X^i / i!, Γ/τ = Σ X^i / (i+1)!, X = Aτ, i ≤ degree (Horner)
     let eye = identity::<K>();
     let mut e = eye;
     let mut gm = eye;
-    for j in (0..14).rev() {
+    for j in (0..degree).rev() {
         e = add(&eye, &scale(&mul(&at, &e), 1.0 / (j + 1) as f64));
         gm = add(&eye, &scale(&mul(&at, &gm), 1.0 / (j + 2) as f64));
     }
@@ -275,6 +320,56 @@ pub(crate) fn zoh<const K: usize>(a: &Mat<K, K>, h: f64) -> Option<(Mat<K, K>, M
     (all_finite(&e) && all_finite(&gamma)).then_some((e, gamma))
 }
 
+/// Hewer's Newton iteration for the DARE X = AᵀXA − AᵀXB(R + BᵀXB)⁻¹BᵀXA + Q
+/// from `x` (each step the Stein equation X = AcᵀXAc + Q + KᵀRK, Ac = A − BK),
+/// until the relative change is below 1e-5 (the error is then about its
+/// square, 1e-10) or `steps` steps; checked like [`dare_bounded`].
+pub(crate) fn dare_newton<const K: usize, const P: usize, const M: usize>(
+    ad: &Mat<K, K>,
+    bd: &Mat<K, M>,
+    qd: &Mat<K, K>,
+    rd: &Mat<M, M>,
+    gd: &Mat<K, K>,
+    mut x: Mat<K, K>,
+    steps: usize,
+) -> Result<Mat<K, K>, SolveError> {
+    let mut converged = false;
+    for _ in 0..steps {
+        let btx = tmul(bd, &x);
+        let lhs = add(rd, &mul(&btx, bd));
+        let k = Lu::new(lhs)
+            .ok_or(SolveError::Singular)?
+            .solve(&mul(&btx, ad));
+        let mut ac = *ad;
+        let bk = mul(bd, &k);
+        for (r, br) in ac.iter_mut().zip(&bk) {
+            for (v, w) in r.iter_mut().zip(br) {
+                *v -= w;
+            }
+        }
+        let w = add(qd, &tmul(&k, &mul(rd, &k)));
+        let next = solve_stein::<K, P>(&ac, &w)?;
+        let mut diff = next;
+        for (d, o) in diff.iter_mut().flatten().zip(x.iter().flatten()) {
+            *d -= o;
+        }
+        let change = max_abs(&diff) / max_abs(&next).max(f64::MIN_POSITIVE);
+        x = next;
+        if !change.is_finite() {
+            return Err(SolveError::Singular);
+        }
+        if change < 1e-5 {
+            converged = true;
+            break;
+        }
+    }
+    if !converged {
+        return Err(SolveError::NoConvergence);
+    }
+    symmetrize(&mut x);
+    check_dare(ad, gd, qd, x)
+}
+
 /// The stabilizing solution of X = Adᵀ X (I + Gd X)⁻¹ Ad + Qd by SDA.
 pub(crate) fn dare_bounded<const K: usize>(
     ad: &Mat<K, K>,
@@ -283,6 +378,16 @@ pub(crate) fn dare_bounded<const K: usize>(
     max_steps: usize,
 ) -> Result<Mat<K, K>, SolveError> {
     let x = sda(*ad, *gd, *qd, max_steps)?;
+    check_dare(ad, gd, qd, x)
+}
+
+/// Accepts a DARE solution: positive semi-definite, small residual.
+fn check_dare<const K: usize>(
+    ad: &Mat<K, K>,
+    gd: &Mat<K, K>,
+    qd: &Mat<K, K>,
+    x: Mat<K, K>,
+) -> Result<Mat<K, K>, SolveError> {
     if !is_positive(&x, false) {
         return Err(SolveError::NotStabilizing);
     }

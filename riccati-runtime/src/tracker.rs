@@ -208,7 +208,7 @@ where
             }
         }
         check_state(x0)?;
-        let (q, r) = A::weights(&params);
+        let (q, r) = A::weight_matrices(&params);
         if !is_positive(&q, false) {
             return Err(TrackerError::BadWeight("Q"));
         }
@@ -299,10 +299,27 @@ where
                 let mut gd = mul(&mul(&bd, &rd_inv), &transpose(&bd));
                 symmetrize(&mut gd);
                 let qd = scale(&self.q, dt);
-                let xd = riccati::dare_bounded(&ad, &gd, &qd, self.options.max_doublings)?;
+                let rd = scale(&self.r, dt);
+                let xd = if self.options.max_newton > 0 {
+                    // warm start from the last tick's X (or the CARE solution at x0)
+                    match riccati::dare_newton::<NS, NR, N>(
+                        &ad,
+                        &bd,
+                        &qd,
+                        &rd,
+                        &gd,
+                        self.s,
+                        self.options.max_newton,
+                    ) {
+                        Ok(x) => x,
+                        Err(_) => riccati::dare_bounded(&ad, &gd, &qd, self.options.max_doublings)?,
+                    }
+                } else {
+                    riccati::dare_bounded(&ad, &gd, &qd, self.options.max_doublings)?
+                };
                 // K = (R dt + BdᵀXBd)⁻¹ BdᵀXAd
                 let btx = tmul(&bd, &xd);
-                let mut lhs = scale(&self.r, dt);
+                let mut lhs = rd;
                 let btxb = mul(&btx, &bd);
                 for i in 0..N {
                     for j in 0..N {
@@ -325,12 +342,10 @@ where
         if self.options.feedforward {
             let (q, dq) = split::<N, NS>(x);
             let (_, dq_d) = split::<N, NS>(&reference.x);
-            let m = A::mass_matrix(p, &q);
-            let c = A::coriolis_matrix(p, &q, &dq);
+            let m_a = A::mass_times(p, &q, &reference.qdd);
+            let c_v = A::coriolis_times(p, &q, &dq, &dq_d);
             for i in 0..N {
-                for j in 0..N {
-                    u[i] += m[i][j] * reference.qdd[j] + c[i][j] * dq_d[j];
-                }
+                u[i] += m_a[i] + c_v[i];
             }
         }
         if u.iter().any(|v| !v.is_finite()) || !all_finite(&s_next) {

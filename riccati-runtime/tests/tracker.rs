@@ -44,11 +44,11 @@ fn r_inv(r: &[[f64; 2]; 2]) -> [[f64; 2]; 2] {
 impl Arm<2, 4, 10> for Matrices {
     type Params = MatParams;
     const NAME: &'static str = "matrices";
-    fn mass_matrix(_: &MatParams, _: &[f64; 2]) -> [[f64; 2]; 2] {
-        [[1.0, 0.0], [0.0, 1.0]]
+    fn mass_times(_: &MatParams, _: &[f64; 2], v: &[f64; 2]) -> [f64; 2] {
+        *v
     }
-    fn coriolis_matrix(_: &MatParams, _: &[f64; 2], _: &[f64; 2]) -> [[f64; 2]; 2] {
-        [[0.0; 2]; 2]
+    fn coriolis_times(_: &MatParams, _: &[f64; 2], _: &[f64; 2], _: &[f64; 2]) -> [f64; 2] {
+        [0.0; 2]
     }
     fn gravity(_: &MatParams, _: &[f64; 2]) -> [f64; 2] {
         [0.0; 2]
@@ -95,7 +95,7 @@ impl Arm<2, 4, 10> for Matrices {
         }
         u
     }
-    fn weights(p: &MatParams) -> ([[f64; 4]; 4], [[f64; 2]; 2]) {
+    fn weight_matrices(p: &MatParams) -> ([[f64; 4]; 4], [[f64; 2]; 2]) {
         (p.q, p.r)
     }
 }
@@ -352,9 +352,11 @@ fn unstabilizable_and_unconverged_solves_are_errors() {
         Matrices,
         p2,
         &[0.0; 4],
+        // no Newton steps: the discrete solve is the doubling algorithm alone
         Options {
             mode: Mode::Discrete,
             max_doublings: 12,
+            max_newton: 0,
             ..Options::default()
         },
     )

@@ -230,3 +230,46 @@ fn planar_2r_from_dh_is_the_typed_planar2() {
         }
     }
 }
+
+/// `coriolis_times` and `mass_times` (the products a tracker's feedforward
+/// needs, emitted on their own) equal the generated matrices times the
+/// vector, on every arm.
+#[test]
+fn coriolis_and_mass_products_equal_the_matrices_times_the_vector() {
+    for arm in ARMS {
+        let n = arm.dof;
+        for (x, v) in states(arm) {
+            let m = DMatrix::from_row_slice(n, n, &eval(Function::MassMatrix, arm, &x, &v));
+            let c = DMatrix::from_row_slice(n, n, &eval(Function::CoriolisMatrix, arm, &x, &v));
+            let vv = DVector::from_column_slice(&v);
+            for (f, want) in [
+                (Function::MassTimes, &m * &vv),
+                (Function::CoriolisTimes, &c * &vv),
+            ] {
+                let got = DVector::from_vec(eval(f, arm, &x, &v));
+                let err = (&got - &want).amax();
+                let scale = want.amax().max(m.amax() * vv.amax()).max(1.0);
+                assert!(
+                    err <= 1e-12 * scale,
+                    "{} {}: {err:e} at {x:?}",
+                    arm.name,
+                    f.name()
+                );
+            }
+        }
+    }
+}
+
+/// The generated `weight_matrices` equals the hand-written densification of
+/// the `Params` weight fields (`generated::arm::DenseWeight`) on every arm.
+#[test]
+fn weight_matrices_equal_the_params_weights() {
+    for arm in ARMS {
+        assert_eq!(
+            (arm.weight_matrices)(),
+            (arm.weights_default)(),
+            "{}",
+            arm.name
+        );
+    }
+}

@@ -243,7 +243,7 @@ fn registry(all: &[Generated], out_dir: &Path) -> Generated {
         let jac = g.module.jacobians;
         text.push_str(&format!("crate::impl_arm!({ty}, {m}, {jac});\n"));
         entries.push_str(&format!(
-            "    crate::arm::ArmInfo {{\n        name: \"{m}\",\n        dof: crate::{m}::DOF,\n        eval_default: |f, i| <{ty} as crate::arm::Arm>::eval(&Default::default(), f, i),\n        weights_default: || {{\n            let p = crate::{m}::Params::default();\n            crate::arm::default_weights(&p.q_weight, &p.r_weight)\n        }},\n        jacobians: {jac},\n    }},\n"
+            "    crate::arm::ArmInfo {{\n        name: \"{m}\",\n        dof: crate::{m}::DOF,\n        eval_default: |f, i| <{ty} as crate::arm::Arm>::eval(&Default::default(), f, i),\n        weights_default: || {{\n            let p = crate::{m}::Params::default();\n            crate::arm::default_weights(&p.q_weight, &p.r_weight)\n        }},\n        weight_matrices: || {{\n            let (q, r) = crate::{m}::weight_matrices(&Default::default());\n            (crate::arm::flatten(&q), crate::arm::flatten(&r))\n        }},\n        jacobians: {jac},\n    }},\n"
         ));
     }
     text.push_str(&format!(

@@ -18,4 +18,11 @@ fn main() {
     let u = cyl::control(&p, &x, &[0.0; 6], &s);
     assert!(u.iter().all(|v| v.is_finite()));
     assert_eq!(cyl::gravity(&p, &[0.0; 3]), [0.0, 0.0, 0.34 * 9.81]);
+    // full weights: the upper triangle is read and mirrored
+    let mut w = p;
+    w.q_weight[3][4] = 0.7;
+    w.q_weight[4][3] = 99.0;
+    let (q, r) = cyl::weight_matrices(&w);
+    assert_eq!((q[3][4], q[4][3], q[5][5]), (0.7, 0.7, 1.0));
+    assert_eq!((r[0][1], r[1][0], r[2][2]), (0.0001, 0.0001, 0.0002));
 }
