@@ -323,6 +323,24 @@ pub fn run_tests() -> Result<(), TaskError> {
         &format!("running `{cargo} test --doc`"),
         "`cargo test --workspace --doc` failed".to_string(),
     )?;
+    // the tracker's operation counts (deterministic, behind a feature)
+    run_checked(
+        crate::cargo_command().args([
+            "test",
+            "-p",
+            "riccati-runtime",
+            "--features",
+            "flops",
+            "--lib",
+            "--test",
+            "flops",
+            "--",
+            // the counter is one global: no other test may count meanwhile
+            "--test-threads=1",
+        ]),
+        &format!("running `{cargo} test -p riccati-runtime --features flops`"),
+        "`cargo test -p riccati-runtime --features flops` failed".to_string(),
+    )?;
     verify(None)
 }
 
