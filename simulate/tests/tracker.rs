@@ -86,23 +86,26 @@ fn cylindrical_tracks_asymptotically_at_1_khz_with_feedforward() {
 }
 
 #[test]
-fn every_arm_tracks_at_1_khz() {
+fn every_arm_tracks_at_1_khz_in_every_mode() {
     for a in ARMS {
-        let tr = run(a.name, "discrete", true, 1000.0, 4.0);
-        assert!(tr.divergence.is_none(), "{}: {:?}", a.name, tr.divergence);
-        assert!(tr.x.iter().flatten().all(|v| v.is_finite()));
-        let m = tr.metrics(2.0);
-        // Measured: ≤ 1.1e-4 for every arm started at rest (planar2 joint 1 the
-        // largest); the cylindrical arm starts 0.5–1.25 away from the paper's
-        // reference and is still converging (0.029), see the test above.
-        let bound = if a.name == "cylindrical" { 0.05 } else { 1e-3 };
-        for (i, e) in m.rms_error.iter().enumerate() {
-            assert!(
-                *e < bound,
-                "{}: joint {} RMS error {e:e} over [2, 4] s",
-                a.name,
-                i + 1
-            );
+        for mode in ["discrete", "flow", "sdre"] {
+            let tr = run(a.name, mode, true, 1000.0, 4.0);
+            assert!(tr.divergence.is_none(), "{} {mode}: {:?}", a.name, tr.divergence);
+            assert!(tr.x.iter().flatten().all(|v| v.is_finite()));
+            let m = tr.metrics(2.0);
+            // Measured (discrete): ≤ 1.1e-4 for every arm started at rest
+            // (planar2 joint 1 the largest); the cylindrical arm starts
+            // 0.5–1.25 away from the paper's reference and is still
+            // converging (0.029), see the test above.
+            let bound = if a.name == "cylindrical" { 0.05 } else { 1e-3 };
+            for (i, e) in m.rms_error.iter().enumerate() {
+                assert!(
+                    *e < bound,
+                    "{} {mode}: joint {} RMS error {e:e} over [2, 4] s",
+                    a.name,
+                    i + 1
+                );
+            }
         }
     }
 }
