@@ -125,7 +125,15 @@ where
         .label_style(("sans-serif", 13))
         .draw()
         .map_err(|e| e.to_string())?;
-    for (k, s) in chart.series.iter().enumerate() {
+    // The reference (style 0) is drawn last, thin, on top of the runs that
+    // follow it closely; the legend keeps the series order.
+    let order = chart
+        .series
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.style != 0)
+        .chain(chart.series.iter().enumerate().filter(|(_, s)| s.style == 0));
+    for (k, s) in order {
         let (color, width, dash) = STYLES[s.style % STYLES.len()];
         let pts: Vec<(f64, f64)> = s
             .points
