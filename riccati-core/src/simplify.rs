@@ -184,11 +184,19 @@ fn horner(ctx: &mut Ctx, p: Poly, inner: &[Id]) -> Id {
             }
         }
     }
-    let content = content(&with);
-    if let Some(inv) = content.recip() {
-        for w in with.values_mut() {
-            *w = w.checked_mul(inv).unwrap_or(*w);
+    // Divide the content out of every coefficient, or out of none when one
+    // quotient would overflow (leaving one unscaled would change the value).
+    let mut content = content(&with);
+    let scaled: Option<Vec<Rational>> = content
+        .recip()
+        .and_then(|inv| with.values().map(|w| w.checked_mul(inv)).collect());
+    match scaled {
+        Some(ws) => {
+            for (w, s) in with.values_mut().zip(ws) {
+                *w = s;
+            }
         }
+        None => content = Rational::ONE,
     }
     let factor = horner(ctx, with, inner);
     let a = ctx.pow(base, step);

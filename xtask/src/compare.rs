@@ -405,8 +405,16 @@ impl Resolver<'_> {
     }
 }
 
-fn exact_default(v: f64) -> Rational {
-    Rational::parse_decimal(&format!("{v:?}")).unwrap_or(Rational::ZERO)
+/// The exact rational of a parameter or weight default (its shortest
+/// decimal text, sign included), or an error naming it.
+fn exact_default(v: f64, what: &str) -> Result<Rational, TaskError> {
+    let magnitude = Rational::parse_decimal(&format!("{:?}", v.abs()));
+    let exact = magnitude.and_then(|r| if v < 0.0 { r.checked_neg() } else { Some(r) });
+    exact.ok_or_else(|| {
+        TaskError::BadInput(format!(
+            "{what} = {v:?} has no exact rational form for the comparison (too many digits or out of range); round it in the model"
+        ))
+    })
 }
 
 /// Additive terms of an expression (a single term unless it is a sum).
@@ -510,8 +518,8 @@ pub fn compare(
 
     // Generated side: parameters and weights by their exact defaults.
     let mut subst: HashMap<Sym, Id> = HashMap::new();
-    for (i, (_, v)) in model.params.iter().enumerate() {
-        let c = ctx.num(exact_default(*v));
+    for (i, (name, v)) in model.params.iter().enumerate() {
+        let c = ctx.num(exact_default(*v, &format!("parameter `{name}`"))?);
         if let Some(s) = ctx.as_sym(model.p[i]) {
             subst.insert(s, c);
         }
@@ -524,7 +532,7 @@ pub fn compare(
         for (i, row) in ids.iter().enumerate() {
             for (j, &id) in row.iter().enumerate() {
                 if let Some(s) = ctx.as_sym(id) {
-                    let c = ctx.num(exact_default(dense[i][j]));
+                    let c = ctx.num(exact_default(dense[i][j], &format!("weight entry ({}, {})", i + 1, j + 1))?);
                     subst.insert(s, c);
                 }
             }
