@@ -196,12 +196,20 @@ const RUST_KEYWORDS: &[&str] = &[
     "override", "priv", "typeof", "unsized", "virtual", "yield", "try", "gen",
 ];
 
+/// Longest arm name: the module is written to `<name>.rs`, and file systems
+/// limit a file name to 255 bytes.
+const MAX_NAME: usize = 100;
+
 /// Names the generated code uses itself.
 const RESERVED: &[&str] = &[
-    "p", "q", "dq", "x", "x_ref", "s", "u", "q_weight", "r_weight", "core", "std",
+    "p", "q", "dq", "x", "x_ref", "s", "u", "v", "w", "q_weight", "r_weight", "core", "std",
+    "DOF", "STATE", "RICCATI", "Params", "libm",
 ];
 
 fn reserved_reason(name: &str) -> Option<String> {
+    if name == "_" {
+        return Some("`_` is a placeholder in Rust, not a name".into());
+    }
     if RUST_KEYWORDS.contains(&name) {
         return Some(format!("`{name}` is a Rust keyword"));
     }
@@ -592,6 +600,14 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         errs.push(Error::new(
             def.name.value.span(),
             format!("invalid arm name: {r}"),
+        ));
+    } else if name.len() > MAX_NAME {
+        errs.push(Error::new(
+            def.name.value.span(),
+            format!(
+                "invalid arm name: {} characters, at most {MAX_NAME} (it is also the generated file's name)",
+                name.len()
+            ),
         ));
     }
     let (joint_ids, joints_span) = &def.joints.value;
