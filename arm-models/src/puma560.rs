@@ -7,7 +7,11 @@
 // as reviewed in P. Corke, B. Armstrong-Hélouvry, "A search for consensus
 // among model parameters reported for the PUMA 560 robot", Proc. IEEE ICRA
 // 1994. Link 1's mass is not reported (it does not enter M or G: its centre of
-// mass is on axis 1); only its inertia about axis 1 matters. Motor rotor
+// mass is on axis 1); only its inertia about axis 1 matters, so link 1 is
+// declared massless and its one-moment inertia intended. The published
+// inertias of link 3 break the triangle inequality of a rigid body
+// (Ixx + Iyy < Izz), which the generator refuses unless told; they are kept
+// as published and marked so. Motor rotor
 // inertias, gear ratios and friction are left out: this is the rigid-link
 // model M, C, G. Centres of mass and inertias are in the DH link frames.
 derive_riccati::arm! {
@@ -31,12 +35,12 @@ derive_riccati::arm! {
         gravity: [0, 0, -g],
         convention: dh_standard,
         links: [
-            { joint: revolute, dh: [0, pi/2, 0, 0], mass: 0,
-              inertia: [0, 0, 0, i1yy, 0, 0] },
+            { joint: revolute, dh: [0, pi/2, 0, 0], mass: 0, allow_zero_mass: true,
+              inertia: [0, 0, 0, i1yy, 0, 0], allow_inconsistent_inertia: true },
             { joint: revolute, dh: [a2, 0, 0, 0], mass: m2, com: [r2x, r2y, r2z],
               inertia: [i2xx, 0, 0, i2yy, 0, i2zz] },
             { joint: revolute, dh: [a3, -pi/2, d3, 0], mass: m3, com: [r3x, r3y, r3z],
-              inertia: [i3xx, 0, 0, i3yy, 0, i3zz] },
+              inertia: [i3xx, 0, 0, i3yy, 0, i3zz], allow_inconsistent_inertia: true },
             { joint: revolute, dh: [0, pi/2, d4, 0], mass: m4, com: [0, r4y, 0],
               inertia: [i4xx, 0, 0, i4yy, 0, i4zz] },
             { joint: revolute, dh: [0, -pi/2, 0, 0], mass: m5,

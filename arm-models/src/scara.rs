@@ -2,7 +2,8 @@
 // prismatic joint, standard DH. The numbers are illustrative (of the size of
 // a small industrial SCARA), not a vendor's data sheet: link lengths a1, a2,
 // column height d1, link masses with centres of mass halfway along each link
-// (in the distal DH frames, hence the −a/2), rod-like inertias about z.
+// (in the distal DH frames, hence the −a/2), thin-disk inertias
+// (Ixx = Iyy = Izz/2; every axis is vertical, so only Izz enters M).
 // alpha2 = pi turns frame 2 upside down, so q3 > 0 lowers the quill and
 // gravity (−z in the base frame) pushes it down with a constant force m3 g.
 derive_riccati::arm! {
@@ -19,11 +20,11 @@ derive_riccati::arm! {
         convention: dh_standard,
         links: [
             { joint: revolute, dh: [a1, 0, d1, 0], mass: m1, com: [-a1/2, 0, 0],
-              inertia: [0, 0, 0, 0, 0, i1zz] },
+              inertia: [i1zz/2, 0, 0, i1zz/2, 0, i1zz] },
             { joint: revolute, dh: [a2, pi, 0, 0], mass: m2, com: [-a2/2, 0, 0],
-              inertia: [0, 0, 0, 0, 0, i2zz] },
+              inertia: [i2zz/2, 0, 0, i2zz/2, 0, i2zz] },
             { joint: prismatic, dh: [0, 0, 0, 0], mass: m3,
-              inertia: [0, 0, 0, 0, 0, i3zz] },
+              inertia: [i3zz/2, 0, 0, i3zz/2, 0, i3zz] },
         ],
     },
     q_weight: [100, 100, 100, 1, 1, 1],

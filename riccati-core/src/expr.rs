@@ -447,6 +447,15 @@ impl Ctx {
     /// `f(a)`, folding the exactly known values (`sin 0 = 0`, `ln 1 = 0`, …).
     pub fn func(&mut self, f: Func, a: Id) -> Id {
         if let Some(r) = self.as_const(a) {
+            match f {
+                Func::Ln if r.is_negative() || r.is_zero() => {
+                    self.set_fault("ln of an exact constant ≤ 0");
+                }
+                Func::Sqrt if r.is_negative() => {
+                    self.set_fault("sqrt of an exact negative constant")
+                }
+                _ => {}
+            }
             let exact = match f {
                 Func::Sin | Func::Tan | Func::Sqrt if r.is_zero() => Some(Rational::ZERO),
                 Func::Cos | Func::Exp if r.is_zero() => Some(Rational::ONE),

@@ -49,7 +49,24 @@ pub use module::Module;
 pub fn generate_block(body: TokenStream, span: Span) -> Result<Module, Errors> {
     let def = parse::parse_arm(body, span)?;
     let mut model = build_model(&def)?;
-    Ok(module::generate(&mut model))
+    generate_checked(&mut model)
+}
+
+/// [`module::generate`], refusing the result when exact arithmetic faulted
+/// while building the controller's equations (a division by an exact zero
+/// would otherwise have been carried on as 1).
+fn generate_checked(model: &mut Model) -> Result<Module, Errors> {
+    let module = module::generate(model);
+    match model.ctx.take_fault() {
+        Some(f) => Err(Errors::one(Error::new(
+            model.span,
+            format!(
+                "`{}`: building the controller's equations met an exact fault: {f}",
+                model.name
+            ),
+        ))),
+        None => Ok(module),
+    }
 }
 
 /// Parses and validates one `arm!` block's body into its symbolic model.
@@ -259,5 +276,14 @@ pub fn generate_from_file_with(text: &str, libm: Option<bool>) -> Result<Vec<Mod
         }
         names.push(m.name.clone());
     }
-    Ok(models.iter_mut().map(module::generate).collect())
+    let mut out = Vec::new();
+    let mut errs = Errors::default();
+    for m in &mut models {
+        match generate_checked(m) {
+            Ok(g) => out.push(g),
+            Err(e) => errs.extend(e),
+        }
+    }
+    errs.check()?;
+    Ok(out)
 }

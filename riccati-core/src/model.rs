@@ -179,6 +179,8 @@ pub struct Model {
     /// Elementary functions as `libm::f(x)` calls (`math: libm`) instead of
     /// `x.f()` methods of std.
     pub libm: bool,
+    /// The arm block (for errors found after validation).
+    pub span: Span,
 }
 
 impl Model {
@@ -202,8 +204,8 @@ const MAX_NAME: usize = 100;
 
 /// Names the generated code uses itself.
 const RESERVED: &[&str] = &[
-    "p", "q", "dq", "x", "x_ref", "s", "u", "v", "w", "q_weight", "r_weight", "core", "std",
-    "DOF", "STATE", "RICCATI", "Params", "libm",
+    "p", "q", "dq", "x", "x_ref", "s", "u", "v", "w", "q_weight", "r_weight", "core", "std", "DOF",
+    "STATE", "RICCATI", "Params", "libm",
 ];
 
 fn reserved_reason(name: &str) -> Option<String> {
@@ -227,6 +229,242 @@ fn reserved_reason(name: &str) -> Option<String> {
         return Some(format!("`{name}` is reserved"));
     }
     None
+}
+
+/// Physical validity of every link at the parameter defaults: a positive
+/// mass (zero only with `allow_zero_mass: true`), an inertia tensor that is
+/// positive semi-definite with principal moments meeting the triangle
+/// inequality (I₁ + I₂ ≥ I₃), and a unit joint axis (URDF convention).
+fn check_links(
+    low: &mut Lowerer<'_>,
+    kin: &kinematics::parse::KinDef,
+    p: &[Id],
+    values: &[f64],
+    pi: Sym,
+) -> Vec<Error> {
+    let mut errs = Vec::new();
+    let eval = |low: &mut Lowerer<'_>, v: &Value| -> Option<(Vec<f64>, Span)> {
+        let exprs: Vec<&Expr> = match v {
+            Value::Expr(e, _) => vec![e],
+            Value::List(items, _) => items
+                .iter()
+                .map(|i| match i {
+                    Value::Expr(e, _) => Some(e),
+                    Value::List(..) => None,
+                })
+                .collect::<Option<Vec<_>>>()?,
+        };
+        let ids: Vec<Id> = exprs
+            .iter()
+            .map(|e| low.lower(e, Scope::Positions).ok())
+            .collect::<Option<Vec<_>>>()?;
+        let ctx = &*low.ctx;
+        let mut env = vec![f64::NAN; ctx.symbol_count()];
+        for (&id, &val) in p.iter().zip(values) {
+            if let Some(s) = ctx.as_sym(id) {
+                env[s.index()] = val;
+            }
+        }
+        if pi.index() < env.len() {
+            env[pi.index()] = std::f64::consts::PI;
+        }
+        Some((Evaluator::new(ctx, &ids).eval(&env), v.span()))
+    };
+    for (k, link) in kin.links.0.iter().enumerate() {
+        let which = format!("link {}", k + 1);
+        if let Some((m, span)) = eval(low, &link.mass) {
+            let m = m[0];
+            if !m.is_finite() {
+                // depends on a joint, or not finite: nothing to check at the defaults
+                if !m.is_nan() {
+                    errs.push(Error::new(
+                        span,
+                        format!("{which}: the mass is not finite ({m})"),
+                    ));
+                }
+            } else if m < 0.0 {
+                errs.push(Error::new(
+                    span,
+                    format!("{which}: the mass is negative ({m} at the parameter defaults)"),
+                ));
+            } else if m == 0.0 && link.allow_zero_mass.is_none() {
+                errs.push(Error::new(
+                    span,
+                    format!("{which}: the mass is zero at the parameter defaults; if a massless link is intended, add `allow_zero_mass: true` to it"),
+                ));
+            }
+        }
+        if let (Some(v), None) = (&link.inertia, link.allow_inconsistent_inertia) {
+            if let Some((i, span)) = eval(low, v) {
+                if i.len() == 6 && i.iter().all(|x| x.is_finite()) {
+                    let t = [[i[0], i[1], i[2]], [i[1], i[3], i[4]], [i[2], i[4], i[5]]];
+                    let mut e = symmetric_eigenvalues_3(t);
+                    e.sort_by(f64::total_cmp);
+                    let scale = e[2].abs().max(1e-300);
+                    if e[0] < -1e-9 * scale {
+                        errs.push(Error::new(span, format!(
+                            "{which}: the inertia tensor is not positive semi-definite (principal moments {:.4e}, {:.4e}, {:.4e} at the parameter defaults); if that is intended, add `allow_inconsistent_inertia: true` to the link",
+                            e[0], e[1], e[2]
+                        )));
+                    } else if e[0] + e[1] < e[2] - 1e-9 * scale {
+                        errs.push(Error::new(span, format!(
+                            "{which}: the inertia tensor breaks the triangle inequality of a rigid body (principal moments {:.4e} + {:.4e} < {:.4e} at the parameter defaults); if that is intended, add `allow_inconsistent_inertia: true` to the link",
+                            e[0], e[1], e[2]
+                        )));
+                    }
+                } else if i.iter().any(|x| x.is_infinite()) {
+                    errs.push(Error::new(
+                        span,
+                        format!("{which}: the inertia is not finite"),
+                    ));
+                }
+            }
+        }
+        if let Some(v) = &link.axis {
+            if let Some((a, span)) = eval(low, v) {
+                if a.len() == 3 && a.iter().all(|x| x.is_finite()) {
+                    let norm = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+                    if norm == 0.0 {
+                        errs.push(Error::new(span, format!("{which}: the joint axis is zero")));
+                    } else if (norm - 1.0).abs() > 1e-9 {
+                        errs.push(Error::new(span, format!(
+                            "{which}: the joint axis must be a unit vector (its length is {norm}); divide it by its length"
+                        )));
+                    }
+                }
+            }
+        }
+    }
+    errs
+}
+
+/// Eigenvalues of a symmetric 3 × 3 matrix by cyclic Jacobi rotations.
+fn symmetric_eigenvalues_3(mut a: [[f64; 3]; 3]) -> [f64; 3] {
+    for _ in 0..50 {
+        let off = a[0][1].abs() + a[0][2].abs() + a[1][2].abs();
+        if off <= 1e-300 {
+            break;
+        }
+        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
+            if a[p][q].abs() <= 1e-300 {
+                continue;
+            }
+            let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
+            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+            let t = if theta == 0.0 { 1.0 } else { t };
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let s = t * c;
+            let mut b = a;
+            for k in 0..3 {
+                b[k][p] = c * a[k][p] - s * a[k][q];
+                b[k][q] = s * a[k][p] + c * a[k][q];
+            }
+            let mut d = b;
+            for k in 0..3 {
+                d[p][k] = c * b[p][k] - s * b[q][k];
+                d[q][k] = s * b[p][k] + c * b[q][k];
+            }
+            a = d;
+        }
+    }
+    [a[0][0], a[1][1], a[2][2]]
+}
+
+/// States at which [`mass_not_positive`] evaluates M: q = 0 and 63
+/// deterministic states with every joint in [−1.5, 1.5].
+const MASS_CHECK_STATES: usize = 64;
+
+/// An error when M(q), at the parameter defaults, is not positive definite
+/// (a Cholesky pivot ≤ 1e-12 of the largest diagonal entry, or not finite)
+/// at one of [`MASS_CHECK_STATES`] joint states; it names the worst state.
+fn mass_not_positive(
+    ctx: &Ctx,
+    mass: &[Vec<Id>],
+    q: &[Id],
+    p: &[Id],
+    values: &[f64],
+    joints: &[String],
+    span: Span,
+) -> Option<Error> {
+    let n = q.len();
+    let flat: Vec<Id> = mass.iter().flatten().copied().collect();
+    let ev = Evaluator::new(ctx, &flat);
+    let mut env = vec![f64::NAN; ctx.symbol_count()];
+    for (&id, &v) in p.iter().zip(values) {
+        if let Some(s) = ctx.as_sym(id) {
+            env[s.index()] = v;
+        }
+    }
+    let mut rng = Rng::new(0x5eed_0f_3a55);
+    let mut worst: Option<(f64, Vec<f64>, usize)> = None;
+    for k in 0..MASS_CHECK_STATES {
+        let qs: Vec<f64> = (0..n)
+            .map(|_| if k == 0 { 0.0 } else { rng.uniform(-1.5, 1.5) })
+            .collect();
+        for (&id, &v) in q.iter().zip(&qs) {
+            if let Some(s) = ctx.as_sym(id) {
+                env[s.index()] = v;
+            }
+        }
+        let m = ev.eval(&env);
+        let scale = (0..n).map(|i| m[i * n + i].abs()).fold(0.0, f64::max);
+        // Cholesky; the smallest pivot relative to the scale
+        let mut l = vec![0.0; n * n];
+        let mut ratio = f64::INFINITY;
+        let mut at = 0;
+        for j in 0..n {
+            let mut d = m[j * n + j];
+            for c in 0..j {
+                d -= l[j * n + c] * l[j * n + c];
+            }
+            let r = d / scale;
+            if !(r > 1e-12) || !r.is_finite() {
+                ratio = if r.is_nan() { f64::NEG_INFINITY } else { r };
+                at = j;
+                break;
+            }
+            if r < ratio {
+                ratio = r;
+                at = j;
+            }
+            let d = d.sqrt();
+            l[j * n + j] = d;
+            for i in j + 1..n {
+                let mut v = m[i * n + j];
+                for c in 0..j {
+                    v -= l[i * n + c] * l[j * n + c];
+                }
+                l[i * n + j] = v / d;
+            }
+        }
+        if !(scale > 0.0) || !scale.is_finite() {
+            ratio = f64::NEG_INFINITY;
+        }
+        if worst.as_ref().is_none_or(|w| ratio < w.0) {
+            worst = Some((ratio, qs, at));
+        }
+    }
+    let (ratio, qs, at) = worst?;
+    if ratio > 1e-12 {
+        return None;
+    }
+    let state: Vec<String> = joints
+        .iter()
+        .zip(&qs)
+        .map(|(j, v)| format!("{j} = {v:.3}"))
+        .collect();
+    Some(Error::new(
+        span,
+        format!(
+            "M(q) is not positive definite at the parameter defaults: at {} {} (a mass matrix must be symmetric positive definite at every state; check the masses, inertias and parameter defaults)",
+            state.join(", "),
+            if ratio == f64::NEG_INFINITY {
+                "it is zero or not finite".to_string()
+            } else {
+                format!("its Cholesky pivot {} is {ratio:.3e} times its largest diagonal entry", at + 1)
+            }
+        ),
+    ))
 }
 
 /// Whether two expressions agree at a few deterministic points (relative 1e-12).
@@ -723,6 +961,10 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
                 mass = d.mass;
                 potential = Some(d.potential);
                 source.kinematics = Some(kinematics_source(&kin.value));
+                let values: Vec<f64> = param_values.iter().map(|(_, v)| *v).collect();
+                for e in check_links(&mut low, &kin.value, &p, &values, pi_sym) {
+                    errs.push(e);
+                }
             }
             Err(e) => errs.extend(e),
         }
@@ -769,6 +1011,23 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
                 }
             }
             Err(e) => errs.push(e),
+        }
+    }
+
+    // M must be symmetric positive definite where the controller will run:
+    // checked numerically at the parameter defaults over a deterministic
+    // sample of joint states (a singular or indefinite M would be inverted
+    // by the generated code as if it were not).
+    if errs.is_empty() && mass.len() == n && mass.iter().all(|r| r.len() == n) {
+        let values: Vec<f64> = param_values.iter().map(|(_, v)| *v).collect();
+        let span = def
+            .mass
+            .as_ref()
+            .map(|f| f.key.span())
+            .or_else(|| def.kinematics.as_ref().map(|f| f.key.span()))
+            .unwrap_or(def.span);
+        if let Some(e) = mass_not_positive(low.ctx, &mass, &q, &p, &values, &joints, span) {
+            errs.push(e);
         }
     }
 
@@ -893,6 +1152,7 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         jacobians: def.jacobians.as_ref().is_none_or(|f| f.value),
         split_above: def.split_above.as_ref().map_or(SPLIT_ABOVE, |f| f.value),
         libm: def.math.as_ref().is_some_and(|f| f.value),
+        span: def.name.value.span(),
     })
 }
 

@@ -132,7 +132,13 @@ where
         .iter()
         .enumerate()
         .filter(|(_, s)| s.style != 0)
-        .chain(chart.series.iter().enumerate().filter(|(_, s)| s.style == 0));
+        .chain(
+            chart
+                .series
+                .iter()
+                .enumerate()
+                .filter(|(_, s)| s.style == 0),
+        );
     for (k, s) in order {
         let (color, width, dash) = STYLES[s.style % STYLES.len()];
         let pts: Vec<(f64, f64)> = s

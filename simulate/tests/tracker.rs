@@ -90,7 +90,12 @@ fn every_arm_tracks_at_1_khz_in_every_mode() {
     for a in ARMS {
         for mode in ["discrete", "flow", "sdre"] {
             let tr = run(a.name, mode, true, 1000.0, 4.0);
-            assert!(tr.divergence.is_none(), "{} {mode}: {:?}", a.name, tr.divergence);
+            assert!(
+                tr.divergence.is_none(),
+                "{} {mode}: {:?}",
+                a.name,
+                tr.divergence
+            );
             assert!(tr.x.iter().flatten().all(|v| v.is_finite()));
             let m = tr.metrics(2.0);
             // Measured (discrete): ≤ 1.1e-4 for every arm started at rest

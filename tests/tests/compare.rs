@@ -117,7 +117,11 @@ fn negative_defaults_keep_their_sign() {
         q_weight: [[1, -0.5], [-0.5, 1]],
         r_weight: [0.1],
     }";
-    let model = || riccati_core::models_from_file(model_text).unwrap().remove(0);
+    let model = || {
+        riccati_core::models_from_file(model_text)
+            .unwrap()
+            .remove(0)
+    };
     // worked by hand: A = [[0, 1], [0, 0]], B = [0; 1/m], BR⁻¹Bᵀ = diag(0, 2.5)
     let rest = "reference: [sin(t), cos(t)]
 dS11 = -(1 - 2.5*S12^2)
@@ -125,11 +129,33 @@ dS12 = -(-0.5 - 2.5*S12*S22 + S11)
 dS22 = -(1 - 2.5*S22^2 + 2*S12)
 u1 = -3*q1 - 5*(S12*(q1 - sin(t)) + S22*(dq1 - cos(t)))
 ";
-    let right = xtask::compare::compare(model(), &format!("model: spring\n{rest}G = [-3*q1]\n"), "right.hand").unwrap();
-    let g = right.rows.iter().find(|r| r.entry == "G1").expect("a G1 row");
+    let right = xtask::compare::compare(
+        model(),
+        &format!("model: spring\n{rest}G = [-3*q1]\n"),
+        "right.hand",
+    )
+    .unwrap();
+    let g = right
+        .rows
+        .iter()
+        .find(|r| r.entry == "G1")
+        .expect("a G1 row");
     assert_eq!(g.verdict, Verdict::Exact, "{g:?}");
-    assert!(right.rows.iter().all(|r| r.verdict == Verdict::Exact), "{:?}", right.verdicts());
-    let wrong = xtask::compare::compare(model(), &format!("model: spring\n{rest}G = [0]\n"), "wrong.hand").unwrap();
-    let g = wrong.rows.iter().find(|r| r.entry == "G1").expect("a G1 row");
+    assert!(
+        right.rows.iter().all(|r| r.verdict == Verdict::Exact),
+        "{:?}",
+        right.verdicts()
+    );
+    let wrong = xtask::compare::compare(
+        model(),
+        &format!("model: spring\n{rest}G = [0]\n"),
+        "wrong.hand",
+    )
+    .unwrap();
+    let g = wrong
+        .rows
+        .iter()
+        .find(|r| r.entry == "G1")
+        .expect("a G1 row");
     assert_eq!(g.verdict, Verdict::Mismatch, "{g:?}");
 }

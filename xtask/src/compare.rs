@@ -532,7 +532,10 @@ pub fn compare(
         for (i, row) in ids.iter().enumerate() {
             for (j, &id) in row.iter().enumerate() {
                 if let Some(s) = ctx.as_sym(id) {
-                    let c = ctx.num(exact_default(dense[i][j], &format!("weight entry ({}, {})", i + 1, j + 1))?);
+                    let c = ctx.num(exact_default(
+                        dense[i][j],
+                        &format!("weight entry ({}, {})", i + 1, j + 1),
+                    )?);
                     subst.insert(s, c);
                 }
             }

@@ -75,6 +75,13 @@ pub struct LinkDef {
     /// `inertia: [ixx, ixy, ixz, iyy, iyz, izz]` about the centre of mass
     /// (zero, a point mass, when left out)
     pub inertia: Option<Value>,
+    /// `allow_zero_mass: true`: a link of zero mass is intended (it is an
+    /// error otherwise), with the span of the key.
+    pub allow_zero_mass: Option<Span>,
+    /// `allow_inconsistent_inertia: true`: an inertia tensor that is not
+    /// positive semi-definite or breaks the triangle inequality is intended
+    /// (published data sets sometimes do); an error otherwise.
+    pub allow_inconsistent_inertia: Option<Span>,
     /// The braces of the link.
     pub span: Span,
 }
@@ -287,7 +294,16 @@ fn parse_link(
         stream,
         span,
         &[
-            "joint", "dh", "xyz", "rpy", "axis", "mass", "com", "inertia",
+            "joint",
+            "dh",
+            "xyz",
+            "rpy",
+            "axis",
+            "mass",
+            "com",
+            "inertia",
+            "allow_zero_mass",
+            "allow_inconsistent_inertia",
         ],
         "a link",
     )?;
@@ -330,6 +346,22 @@ fn parse_link(
     let com = value("com", &mut errs);
     let inertia = value("inertia", &mut errs);
     let key_span = |k: &str| take(&rec, k).map(|(id, ..)| id.span());
+    let mut flag = |k: &str| match take(&rec, k) {
+        Some((id, v, s)) => match v.as_slice() {
+            [TokenTree::Ident(b)] if b == "true" => Some(id.span()),
+            [TokenTree::Ident(b)] if b == "false" => None,
+            _ => {
+                errs.push(Error::new(
+                    s,
+                    format!("expected `true` or `false` after `{k}:`"),
+                ));
+                None
+            }
+        },
+        None => None,
+    };
+    let allow_zero_mass = flag("allow_zero_mass");
+    let allow_inconsistent_inertia = flag("allow_inconsistent_inertia");
     match conv {
         Some(Convention::Urdf) => {
             if let Some(s) = key_span("dh") {
@@ -376,6 +408,8 @@ fn parse_link(
             mass,
             com,
             inertia,
+            allow_zero_mass,
+            allow_inconsistent_inertia,
             span,
         }),
         _ => Err(Errors::one(Error::new(span, "invalid link"))),
