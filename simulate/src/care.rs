@@ -69,6 +69,10 @@ fn relative_residual(
 
 /// Whether every eigenvalue of `m` has a negative real part.
 pub fn is_hurwitz(m: &DMatrix<f64>) -> bool {
+    // nalgebra's Schur iteration does not terminate on NaN or infinite entries
+    if !m.iter().all(|v| v.is_finite()) {
+        return false;
+    }
     m.clone().complex_eigenvalues().iter().all(|l| l.re < 0.0)
 }
 
@@ -185,6 +189,11 @@ pub fn solve_care(
     r: &DMatrix<f64>,
     warm: Option<&DMatrix<f64>>,
 ) -> Result<CareSolution, CareError> {
+    if ![a, b, q, r].iter().all(|m| m.iter().all(|v| v.is_finite())) {
+        return Err(CareError::NotStabilizable(
+            "A, B, Q or R has a non-finite entry".into(),
+        ));
+    }
     let rinv = r.clone().cholesky().ok_or(CareError::BadR)?.inverse();
     let g = b * &rinv * b.transpose();
     if let Some(w) = warm {

@@ -33,6 +33,10 @@ use nalgebra::DMatrix;
 
 pub use controllers::{Controller, Pid, RiccatiOde, Sdre};
 
+/// How a run that ran out of solver steps is labelled: it stopped, it did
+/// not (necessarily) diverge.
+pub const STEP_LIMIT: &str = "stopped at the solver's step limit (not a divergence)";
+
 /// Divergence bound on |S_ij|.
 pub const S_BOUND: f64 = 1e8;
 /// Divergence bound on |u_i|.
@@ -399,11 +403,14 @@ pub fn simulate(
                     match solver.step() {
                         Ok(_) => rec.traj.steps += 1,
                         Err(e) => {
-                            let why = cl
-                                .failure
-                                .borrow()
-                                .clone()
-                                .unwrap_or_else(|| format!("solver failed: {e}"));
+                            let text = e.to_string();
+                            let why = cl.failure.borrow().clone().unwrap_or_else(|| {
+                                if text.contains("maximum number of timesteps") {
+                                    format!("{STEP_LIMIT}: {text}")
+                                } else {
+                                    format!("solver failed: {text}")
+                                }
+                            });
                             rec.diverge(solver.state().t, why);
                             break;
                         }

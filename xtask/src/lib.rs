@@ -484,22 +484,28 @@ pub fn verify(model: Option<&str>) -> Result<(), TaskError> {
 }
 
 fn cargo_run(bin: &str, args: &[String]) -> Result<(), TaskError> {
-    run_checked(
-        crate::cargo_command()
-            .args([
-                "run",
-                "--quiet",
-                "--release",
-                "--package",
-                "simulate",
-                "--bin",
-                bin,
-                "--",
-            ])
-            .args(args),
-        &format!("running {bin}"),
-        format!("`{bin}` failed"),
-    )
+    let status = crate::cargo_command()
+        .args([
+            "run",
+            "--quiet",
+            "--release",
+            "--package",
+            "simulate",
+            "--bin",
+            bin,
+            "--",
+        ])
+        .args(args)
+        .status()
+        .map_err(|e| TaskError::Other(format!("running {bin}: {e}")))?;
+    match status.code() {
+        Some(0) => Ok(()),
+        // the binary printed its one-line reason for bad arguments
+        Some(2) => Err(TaskError::BadInput(format!(
+            "`{bin}`: invalid arguments (see above)"
+        ))),
+        _ => Err(TaskError::Other(format!("`{bin}` failed"))),
+    }
 }
 
 /// `cargo xtask reproduce`: checks the generated code is fresh, runs the

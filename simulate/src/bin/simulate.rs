@@ -64,7 +64,11 @@ fn lower(ctx: &mut Ctx, e: &Expr) -> Result<Id, String> {
 }
 
 /// A reference from `;`-separated expressions of t.
-fn reference_from(text: &str, ns: usize) -> Result<Box<dyn Fn(f64) -> Vec<f64>>, String> {
+fn reference_from(
+    text: &str,
+    ns: usize,
+    t_end: f64,
+) -> Result<Box<dyn Fn(f64) -> Vec<f64>>, String> {
     let mut ctx = Ctx::new();
     let t = ctx.symbol("t");
     let mut ids = Vec::new();
@@ -83,8 +87,24 @@ fn reference_from(text: &str, ns: usize) -> Result<Box<dyn Fn(f64) -> Vec<f64>>,
             ids.len()
         ));
     }
+    if let Some(f) = ctx.take_fault() {
+        return Err(format!("the reference: {f}"));
+    }
     let ev = Evaluator::new(&ctx, &ids);
     let slot = t.index();
+    // a reference that is not finite somewhere on a fine grid of the run's
+    // time span is refused before it reaches a solver
+    for k in 0..=10_000 {
+        let tv = k as f64 * t_end / 10_000.0;
+        let mut env = vec![0.0; slot + 1];
+        env[slot] = tv;
+        if let Some(i) = ev.eval(&env).iter().position(|v| !v.is_finite()) {
+            return Err(format!(
+                "reference entry {} is not finite at t = {tv} s",
+                i + 1
+            ));
+        }
+    }
     Ok(Box::new(move |tv| {
         let mut env = vec![0.0; slot + 1];
         env[slot] = tv;
@@ -174,6 +194,18 @@ fn real_main() -> Result<(), String> {
             other => return Err(format!("unknown argument `{other}`")),
         }
     }
+    if !(settings.t_end.is_finite() && settings.t_end > 0.0 && settings.t_end <= 1e6) {
+        return Err(format!(
+            "--t-end {}: needs a finite end time in (0, 1e6] s",
+            settings.t_end
+        ));
+    }
+    if !(settings.rtol.is_finite() && settings.rtol >= 1e-14 && settings.rtol <= 0.1) {
+        return Err(format!(
+            "--rtol {}: needs a tolerance in [1e-14, 0.1]",
+            settings.rtol
+        ));
+    }
     let model = model.ok_or("--model NAME is required")?;
     let controller = match (controller, &tracker) {
         (Some(c), Some(_)) if c != "tracker" => {
@@ -196,11 +228,37 @@ fn real_main() -> Result<(), String> {
     let n = plant.dof();
     let reference_text = reference.clone();
     let reference: Box<dyn Fn(f64) -> Vec<f64>> = match reference {
-        Some(text) => reference_from(&text, ns)?,
+        Some(text) => reference_from(&text, ns, settings.t_end)?,
         None if model == "cylindrical" => Box::new(paper_reference),
         None => Box::new(default_reference(n)),
     };
+    if !plant.arm.jacobians && (controller == "flow" || controller.starts_with("paper")) {
+        return Err(format!(
+            "`{model}` was generated with `jacobians: false`, and `--controller {controller}` integrates S with the Riccati Jacobians; use sdre, pid or tracker (--rate HZ) for this arm"
+        ));
+    }
+    if let Some(InitialS::Given(v)) = &s0 {
+        if v.len() != plant.riccati() {
+            return Err(format!(
+                "--s0 needs {} packed entries for `{model}` (its upper triangle, row by row), found {}",
+                plant.riccati(),
+                v.len()
+            ));
+        }
+        if v.iter().any(|x| !x.is_finite()) {
+            return Err("--s0: every entry must be a finite number".into());
+        }
+    }
     let x0 = match x0 {
+        Some(v)
+            if v.iter()
+                .any(|x| !x.is_finite() || x.abs() > simulate::X_BOUND) =>
+        {
+            return Err(format!(
+                "--x0: every entry must be a finite number of magnitude at most {:e}",
+                simulate::X_BOUND
+            ))
+        }
         Some(v) if v.len() == ns => v,
         Some(v) => return Err(format!("--x0 needs {ns} numbers, found {}", v.len())),
         None if model == "cylindrical" => PAPER_X0.to_vec(),
@@ -210,7 +268,7 @@ fn real_main() -> Result<(), String> {
         let ts = tracker.unwrap_or_default();
         let mut c = tracker_by_name(&model, &x0, &ts)?;
         let with_acc: Box<ReferenceWithAccel> = match reference_text {
-            Some(text) => with_accel(reference_from(&text, ns)?, n),
+            Some(text) => with_accel(reference_from(&text, ns, settings.t_end)?, n),
             None if model == "cylindrical" => Box::new(paper_reference_with_accel),
             None => Box::new(default_reference_with_accel(n)),
         };
@@ -249,7 +307,11 @@ fn real_main() -> Result<(), String> {
     .map_err(|e| e.to_string())?;
     print!("{}", metrics_table(std::slice::from_ref(&m), from));
     if let Some((t, why)) = &tr.divergence {
-        println!("DIVERGED at t = {t:.6} s: {why}");
+        if why.starts_with(simulate::STEP_LIMIT) || why.contains("step limit") {
+            println!("STOPPED at t = {t:.6} s: {why}");
+        } else {
+            println!("DIVERGED at t = {t:.6} s: {why}");
+        }
     }
     println!("figures and metrics.json in {}", out.display());
     Ok(())
