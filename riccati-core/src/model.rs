@@ -395,7 +395,7 @@ fn mass_not_positive(
             env[s.index()] = v;
         }
     }
-    let mut rng = Rng::new(0x5eed_0f_3a55);
+    let mut rng = Rng::new(0x005e_ed0f_3a55);
     let mut worst: Option<(f64, Vec<f64>, usize)> = None;
     for k in 0..MASS_CHECK_STATES {
         let qs: Vec<f64> = (0..n)
@@ -418,7 +418,7 @@ fn mass_not_positive(
                 d -= l[j * n + c] * l[j * n + c];
             }
             let r = d / scale;
-            if !(r > 1e-12) || !r.is_finite() {
+            if r.is_nan() || r <= 1e-12 || !r.is_finite() {
                 ratio = if r.is_nan() { f64::NEG_INFINITY } else { r };
                 at = j;
                 break;
@@ -437,7 +437,7 @@ fn mass_not_positive(
                 l[i * n + j] = v / d;
             }
         }
-        if !(scale > 0.0) || !scale.is_finite() {
+        if scale.is_nan() || scale <= 0.0 || !scale.is_finite() {
             ratio = f64::NEG_INFINITY;
         }
         if worst.as_ref().is_none_or(|w| ratio < w.0) {
