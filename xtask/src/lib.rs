@@ -126,8 +126,7 @@ pub fn generate_source_with(
     out_dir: &Path,
     libm: Option<bool>,
 ) -> Result<Vec<Generated>, TaskError> {
-    let text = fs::read_to_string(source)
-        .map_err(|e| TaskError::Other(format!("{}: {e}", source.display())))?;
+    let text = read_text(source, label)?;
     let start = Instant::now();
     let modules = riccati_core::generate_from_file_with(&text, libm)
         .map_err(|e| TaskError::BadInput(e.render(label)))?;
@@ -147,6 +146,21 @@ pub fn generate_source_with(
         .collect())
 }
 
+/// A model file as text: a file that is not UTF-8 is bad input, located at
+/// its first invalid byte.
+pub fn read_text(path: &Path, label: &str) -> Result<String, TaskError> {
+    let bytes = fs::read(path).map_err(|e| TaskError::Other(format!("{}: {e}", path.display())))?;
+    String::from_utf8(bytes).map_err(|e| {
+        let ok = &e.as_bytes()[..e.utf8_error().valid_up_to()];
+        let line = ok.iter().filter(|&&b| b == b'\n').count() + 1;
+        let col = ok.iter().rev().take_while(|&&b| b != b'\n').count() + 1;
+        TaskError::BadInput(format!(
+            "{label}:{line}:{col}: the file is not UTF-8 text (invalid byte 0x{:02x}); save it as UTF-8",
+            e.as_bytes()[e.utf8_error().valid_up_to()]
+        ))
+    })
+}
+
 /// Writes, or with `check` compares, a set of generated files. Nothing is
 /// written unless every input was valid (the caller generated all first).
 pub fn commit(all: &[Generated], check: bool) -> Result<(), TaskError> {
@@ -161,12 +175,57 @@ pub fn commit(all: &[Generated], check: bool) -> Result<(), TaskError> {
         }
         return Ok(());
     }
-    for g in all {
-        if fs::read_to_string(&g.path).ok().as_deref() != Some(g.text.as_str()) {
-            write_atomic(&g.path, &g.text)?;
+    // All or nothing: stage every changed file as a temporary beside its
+    // target (checking that the target can be replaced), and rename them
+    // only when every one is staged.
+    let changed: Vec<&Generated> = all
+        .iter()
+        .filter(|g| fs::read_to_string(&g.path).ok().as_deref() != Some(g.text.as_str()))
+        .collect();
+    let mut staged: Vec<(PathBuf, &Path)> = Vec::new();
+    let unstage = |staged: &[(PathBuf, &Path)]| {
+        for (tmp, _) in staged {
+            let _ = fs::remove_file(tmp);
+        }
+    };
+    for g in &changed {
+        if g.path.is_dir() {
+            unstage(&staged);
+            return Err(TaskError::Other(format!(
+                "{} is a directory; nothing was written",
+                g.path.display()
+            )));
+        }
+        match stage(&g.path, &g.text) {
+            Ok(tmp) => staged.push((tmp, &g.path)),
+            Err(e) => {
+                unstage(&staged);
+                return Err(TaskError::Other(format!("{e}; nothing was written")));
+            }
+        }
+    }
+    for (k, (tmp, path)) in staged.iter().enumerate() {
+        if let Err(e) = fs::rename(tmp, path) {
+            unstage(&staged[k..]);
+            return Err(TaskError::Other(format!("{}: {e}", path.display())));
         }
     }
     Ok(())
+}
+
+/// Writes `text` to a fresh temporary file beside `path` and returns its path.
+fn stage(path: &Path, text: &str) -> Result<PathBuf, String> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
+    static SEQ: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let seq = SEQ.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let tmp = dir.join(format!(".{name}.stage{}.{seq}", std::process::id()));
+    fs::write(&tmp, text).map_err(|e| {
+        let _ = fs::remove_file(&tmp);
+        format!("{}: {e}", tmp.display())
+    })?;
+    Ok(tmp)
 }
 
 /// The model files of `arm-models/src` (every `.rs` but `lib.rs`), sorted.

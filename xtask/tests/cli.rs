@@ -286,3 +286,56 @@ fn imported_arm_files_are_fresh() {
     }
     assert!(checked >= 4, "only {checked} imported arm files");
 }
+
+#[test]
+fn a_file_that_is_not_utf8_is_bad_input_at_its_first_invalid_byte() {
+    let dir = scratch("utf8");
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("bad.rs");
+    std::fs::write(&model, b"derive_riccati::arm! {\n    name: a\xff\xfe,\n}\n").unwrap();
+    let out = xtask()
+        .args(["generate", "--model"])
+        .arg(&model)
+        .arg("--out")
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("bad.rs:2:12: the file is not UTF-8"), "{err}");
+    assert!(!dir.join("out").exists());
+}
+
+#[test]
+fn a_target_that_cannot_be_replaced_leaves_every_file_unwritten() {
+    let dir = scratch("staged");
+    let out_dir = dir.join("out");
+    std::fs::create_dir_all(out_dir.join("cylindrical.rs")).unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let two = format!(
+        "{}\n{}",
+        std::fs::read_to_string(root.join("arm-models/src/planar2.rs")).unwrap(),
+        std::fs::read_to_string(root.join("arm-models/src/cylindrical.rs")).unwrap()
+    );
+    let model = dir.join("two.rs");
+    std::fs::write(&model, two).unwrap();
+    let out = xtask()
+        .args(["generate", "--model"])
+        .arg(&model)
+        .arg("--out")
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("is a directory; nothing was written"), "{err}");
+    let left: Vec<_> = std::fs::read_dir(&out_dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(
+        left,
+        vec!["cylindrical.rs".to_string()],
+        "written: {left:?}"
+    );
+}
