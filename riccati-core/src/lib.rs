@@ -87,6 +87,9 @@ pub fn expand(body: TokenStream) -> TokenStream {
 /// The bodies of all `arm! { ... }` invocations in a Rust source file (at the
 /// top level or in inline modules), with the span of each macro path.
 pub fn find_arm_blocks(text: &str) -> Result<Vec<(TokenStream, Span)>, Errors> {
+    if let Some(e) = delimiter_error(text) {
+        return Err(Errors::one(e));
+    }
     let file = syn::parse_file(text).map_err(|e| {
         if let Some(d) = delimiter_error(text) {
             return Errors::one(d);
@@ -107,6 +110,10 @@ pub fn find_arm_blocks(text: &str) -> Result<Vec<(TokenStream, Span)>, Errors> {
     }
     Ok(blocks)
 }
+
+/// Deepest nesting of `( [ {` in a model file: the token trees of a deeper
+/// file would overflow the stack while they are parsed and dropped.
+pub const MAX_DELIMITER_NESTING: usize = 256;
 
 /// The first unbalanced delimiter of a source text, located like rustc does
 /// (at the unclosed opener), skipping comments, strings and char literals.
@@ -186,7 +193,16 @@ fn delimiter_error(text: &str) -> Option<Error> {
             continue;
         }
         match c {
-            '(' | '[' | '{' => stack.push((c, line, col)),
+            '(' | '[' | '{' => {
+                stack.push((c, line, col));
+                if stack.len() > MAX_DELIMITER_NESTING {
+                    return Some(Error::at(
+                        line,
+                        col,
+                        format!("delimiters nested deeper than {MAX_DELIMITER_NESTING} levels"),
+                    ));
+                }
+            }
             ')' | ']' | '}' => {
                 let open = match c {
                     ')' => '(',

@@ -575,16 +575,34 @@ fn single_group(
     }
 }
 
+/// Deepest nesting of parentheses, calls and unary minuses in one
+/// expression: bounds the parser's and every later walk's recursion (the
+/// macro runs on the compiler's thread stack).
+pub const MAX_NESTING: usize = 128;
+
+/// Deepest nesting of `[ ]` lists in a field value (a matrix needs 2).
+pub const MAX_LIST_NESTING: usize = 8;
+
 /// Parses a field value: a bracketed (possibly nested) list or an expression.
 pub fn parse_value(v: &[TokenTree], vspan: Span) -> Result<Value, Error> {
+    parse_value_at(v, vspan, 0)
+}
+
+fn parse_value_at(v: &[TokenTree], vspan: Span, depth: usize) -> Result<Value, Error> {
     match v {
         [TokenTree::Group(g)] if g.delimiter() == Delimiter::Bracket => {
+            if depth >= MAX_LIST_NESTING {
+                return Err(Error::new(
+                    g.span(),
+                    format!("lists nested deeper than {MAX_LIST_NESTING} levels"),
+                ));
+            }
             let mut items = Vec::new();
             for (piece, end) in split_commas(g.stream().into_iter().collect(), g.span()) {
                 if piece.is_empty() {
                     return Err(Error::new(end, "empty expression before this comma"));
                 }
-                items.push(parse_value(&piece, end)?);
+                items.push(parse_value_at(&piece, end, depth + 1)?);
             }
             Ok(Value::List(items, g.span()))
         }
@@ -611,6 +629,10 @@ pub fn tokens_text(tokens: &[TokenTree]) -> String {
 /// Parses one expression from a token slice; `end` locates errors about a
 /// missing expression.
 pub fn parse_expr(tokens: &[TokenTree], end: Span) -> Result<Expr, Error> {
+    parse_expr_at(tokens, end, 0)
+}
+
+fn parse_expr_at(tokens: &[TokenTree], end: Span, depth: usize) -> Result<Expr, Error> {
     if tokens.is_empty() {
         return Err(Error::new(end, "empty expression"));
     }
@@ -618,6 +640,7 @@ pub fn parse_expr(tokens: &[TokenTree], end: Span) -> Result<Expr, Error> {
         toks: tokens,
         pos: 0,
         end,
+        depth,
     };
     let e = p.sum()?;
     if let Some(t) = p.peek() {
@@ -633,6 +656,51 @@ struct ExprParser<'a> {
     toks: &'a [TokenTree],
     pos: usize,
     end: Span,
+    /// nesting depth of this parser's tokens (parentheses, calls, minuses)
+    depth: usize,
+}
+
+/// Chains longer than this are built as balanced trees (same value, exact
+/// arithmetic), so a flat sum of n terms nests log₂ n deep, not n.
+const BALANCE_ABOVE: usize = 16;
+
+/// `items[0] op₁ items[1] op₂ …` (left-associative, `ops[0]` unused) as a
+/// tree: left-nested when short, balanced when long. `neutral` is the
+/// operator's `+` or `*`; an item whose operator is the inverse (`-`, `/`)
+/// stays its inverse inside the balanced halves.
+fn chain(mut items: Vec<(char, Expr, Span)>, neutral: char) -> Expr {
+    if items.len() <= BALANCE_ABOVE {
+        let mut it = items.into_iter();
+        let (_, mut lhs, _) = it.next().expect("a chain has an item");
+        for (op, rhs, span) in it {
+            lhs = Expr::Bin(op, Box::new(lhs), Box::new(rhs), span);
+        }
+        return lhs;
+    }
+    fn build(items: &mut Vec<(char, Expr, Span)>, neutral: char) -> Expr {
+        if items.len() == 1 {
+            let (op, e, span) = items.pop().expect("one item");
+            return if op == neutral {
+                e
+            } else if neutral == '+' {
+                Expr::Neg(Box::new(e), span)
+            } else {
+                Expr::Bin(
+                    '/',
+                    Box::new(Expr::Num(Rational::ONE, span)),
+                    Box::new(e),
+                    span,
+                )
+            };
+        }
+        let mut right = items.split_off(items.len() / 2);
+        let span = right[0].2;
+        let l = build(items, neutral);
+        let r = build(&mut right, neutral);
+        Expr::Bin(neutral, Box::new(l), Box::new(r), span)
+    }
+    items[0].0 = neutral;
+    build(&mut items, neutral)
 }
 
 fn punct(t: Option<&TokenTree>) -> Option<char> {
@@ -659,29 +727,42 @@ impl ExprParser<'_> {
     }
 
     fn sum(&mut self) -> Result<Expr, Error> {
-        let mut lhs = self.term()?;
+        let first = self.term()?;
+        let first_span = first.span();
+        let mut items = vec![('+', first, first_span)];
         while let Some(op @ ('+' | '-')) = punct(self.peek()) {
             let span = self.next().map(|t| t.span()).unwrap_or(self.end);
             if self.peek().is_none() {
                 return Err(self.missing_operand(span, op));
             }
-            let rhs = self.term()?;
-            lhs = Expr::Bin(op, Box::new(lhs), Box::new(rhs), span);
+            items.push((op, self.term()?, span));
         }
-        Ok(lhs)
+        Ok(chain(items, '+'))
     }
 
     fn term(&mut self) -> Result<Expr, Error> {
-        let mut lhs = self.unary()?;
+        let first = self.unary()?;
+        let first_span = first.span();
+        let mut items = vec![('*', first, first_span)];
         while let Some(op @ ('*' | '/')) = punct(self.peek()) {
             let span = self.next().map(|t| t.span()).unwrap_or(self.end);
             if self.peek().is_none() {
                 return Err(self.missing_operand(span, op));
             }
-            let rhs = self.unary()?;
-            lhs = Expr::Bin(op, Box::new(lhs), Box::new(rhs), span);
+            items.push((op, self.unary()?, span));
         }
-        Ok(lhs)
+        Ok(chain(items, '*'))
+    }
+
+    fn deeper(&self, span: Span) -> Result<usize, Error> {
+        if self.depth >= MAX_NESTING {
+            Err(Error::new(
+                span,
+                format!("expression nested deeper than {MAX_NESTING} levels (parentheses, calls and unary minuses)"),
+            ))
+        } else {
+            Ok(self.depth + 1)
+        }
     }
 
     fn unary(&mut self) -> Result<Expr, Error> {
@@ -690,8 +771,11 @@ impl ExprParser<'_> {
             if self.peek().is_none() {
                 return Err(self.missing_operand(span, '-'));
             }
-            let e = self.unary()?;
-            return Ok(Expr::Neg(Box::new(e), span));
+            let outer = self.depth;
+            self.depth = self.deeper(span)?;
+            let e = self.unary();
+            self.depth = outer;
+            return Ok(Expr::Neg(Box::new(e?), span));
         }
         self.power()
     }
@@ -777,7 +861,7 @@ impl ExprParser<'_> {
                             ));
                         };
                         let inner: Vec<TokenTree> = g.stream().into_iter().collect();
-                        let arg = parse_expr(&inner, g.span())?;
+                        let arg = parse_expr_at(&inner, g.span(), self.deeper(g.span())?)?;
                         return Ok(Expr::Call(f, Box::new(arg), id.span()));
                     }
                 }
@@ -785,7 +869,7 @@ impl ExprParser<'_> {
             }
             TokenTree::Group(g) if g.delimiter() == Delimiter::Parenthesis => {
                 let inner: Vec<TokenTree> = g.stream().into_iter().collect();
-                parse_expr(&inner, g.span())
+                parse_expr_at(&inner, g.span(), self.deeper(g.span())?)
             }
             TokenTree::Group(g) => {
                 Err(Error::new(g.span(), "expected an expression, found a list"))
