@@ -176,38 +176,212 @@ fn bad(file: &str, text: &str, needle: &str, msg: String) -> TaskError {
     TaskError::BadInput(format!("{file}:{l}:{c}: {msg}"))
 }
 
-/// Names of links whose `<link>` element has no `<inertial>`.
-fn links_without_inertial(text: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut rest = text;
-    while let Some(k) = rest.find("<link") {
-        let after = &rest[k + 5..];
-        if !after.starts_with(|c: char| c.is_whitespace()) {
-            rest = after;
-            continue;
-        }
-        let tag_end = after.find('>').unwrap_or(after.len());
-        let tag = &after[..tag_end];
-        let name = tag
-            .split("name=")
-            .nth(1)
-            .and_then(|s| {
-                let q = s.chars().next()?;
-                s[1..].split(q).next().map(str::to_string)
-            })
-            .unwrap_or_default();
-        let body = if tag.trim_end().ends_with('/') {
-            ""
+/// Deepest element nesting accepted (a URDF needs about 5); the XML parser
+/// recurses per level.
+const MAX_XML_DEPTH: usize = 64;
+
+/// The location of the first element nested deeper than [`MAX_XML_DEPTH`].
+fn xml_too_deep(text: &str) -> Option<(usize, usize)> {
+    let b = text.as_bytes();
+    let mut depth = 0usize;
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] == b'<' {
+            let rest = &text[i..];
+            if rest.starts_with("<!--") {
+                i += rest.find("-->").map_or(rest.len(), |k| k + 3);
+                continue;
+            }
+            if rest.starts_with("<![CDATA[") {
+                i += rest.find("]]>").map_or(rest.len(), |k| k + 3);
+                continue;
+            }
+            let end = rest.find('>').map_or(rest.len(), |k| k + 1);
+            let tag = &rest[..end];
+            if tag.starts_with("</") {
+                depth = depth.saturating_sub(1);
+            } else if !(tag.starts_with("<?") || tag.starts_with("<!") || tag.ends_with("/>")) {
+                depth += 1;
+                if depth > MAX_XML_DEPTH {
+                    let before = &text[..i];
+                    let line = before.matches('\n').count() + 1;
+                    let col = i - before.rfind('\n').map_or(0, |k| k + 1) + 1;
+                    return Some((line, col));
+                }
+            }
+            i += end;
         } else {
-            let end = after.find("</link>").unwrap_or(after.len());
-            &after[..end]
-        };
-        if !body.contains("<inertial") {
-            out.push(name);
+            i += 1;
         }
-        rest = &after[tag_end.min(after.len())..];
     }
-    out
+    None
+}
+
+/// Whether a URDF name can appear in the arm file (in comments and docs)
+/// as it is: letters, digits and `_ - . / :` only, at most 128 characters.
+fn safe_name(n: &str) -> bool {
+    !n.is_empty()
+        && n.len() <= 128
+        && n.chars()
+            .all(|c| c.is_ascii_alphanumeric() || "_-./:".contains(c))
+}
+
+/// 1-based line and column of the `k`-th (0-based) match of `pred` among
+/// the start tags named `tag` (`<joint` …), or 1:1.
+fn nth_tag(text: &str, tag: &str, k: usize, pred: impl Fn(&str) -> bool) -> (usize, usize) {
+    let mut seen = 0;
+    let mut from = 0;
+    while let Some(off) = text[from..].find(tag) {
+        let at = from + off;
+        let rest = &text[at + tag.len()..];
+        let end = rest.find('>').unwrap_or(rest.len());
+        if rest.starts_with(|c: char| c.is_whitespace()) && pred(&rest[..end]) {
+            if seen == k {
+                let before = &text[..at];
+                let line = before.matches('\n').count() + 1;
+                let col = at - before.rfind('\n').map_or(0, |p| p + 1) + 1;
+                return (line, col);
+            }
+            seen += 1;
+        }
+        from = at + tag.len();
+    }
+    (1, 1)
+}
+
+/// Names, uniqueness, numbers and the tree structure of a parsed URDF, each
+/// refused at its element's line: unsafe or repeated names, non-finite
+/// numbers, a joint whose parent is its child, a link that is the child of
+/// two joints, and cycles (which would otherwise loop forever).
+fn check_structure(robot: &urdf_rs::Robot, file: &str, text: &str) -> Result<(), TaskError> {
+    let at =
+        |(l, c): (usize, usize), msg: String| TaskError::BadInput(format!("{file}:{l}:{c}: {msg}"));
+    // transmissions hold <joint name=..> elements too; the chain's have a type
+    let joint_tag = |k: usize| nth_tag(text, "<joint", k, |t| t.contains("type="));
+    let link_tag = |k: usize| nth_tag(text, "<link", k, |_| true);
+    if !safe_name(&robot.name) {
+        return Err(at(
+            nth_tag(text, "<robot", 0, |_| true),
+            format!(
+                "robot name {:?}: names may hold only letters, digits and `_ - . / :`",
+                robot.name
+            ),
+        ));
+    }
+    let mut links: HashMap<&str, usize> = HashMap::new();
+    for (k, l) in robot.links.iter().enumerate() {
+        if !safe_name(&l.name) {
+            return Err(at(
+                link_tag(k),
+                format!(
+                    "link name {:?}: names may hold only letters, digits and `_ - . / :`",
+                    l.name
+                ),
+            ));
+        }
+        if let Some(first) = links.insert(l.name.as_str(), k) {
+            let (l1, _) = link_tag(first);
+            return Err(at(
+                link_tag(k),
+                format!("link `{}` is declared twice (also on line {l1})", l.name),
+            ));
+        }
+        let i = &l.inertial;
+        let nums = [
+            i.mass.value,
+            i.inertia.ixx,
+            i.inertia.ixy,
+            i.inertia.ixz,
+            i.inertia.iyy,
+            i.inertia.iyz,
+            i.inertia.izz,
+        ]
+        .into_iter()
+        .chain(i.origin.xyz.0)
+        .chain(i.origin.rpy.0);
+        if nums.into_iter().any(|v| !v.is_finite()) {
+            return Err(at(link_tag(k), format!("link `{}`: its <inertial> has a number that is not finite (NaN, inf, or beyond ±1.8e308)", l.name)));
+        }
+    }
+    let mut joints: HashMap<&str, usize> = HashMap::new();
+    let mut parent_of: HashMap<&str, usize> = HashMap::new();
+    for (k, j) in robot.joints.iter().enumerate() {
+        if !safe_name(&j.name) {
+            return Err(at(
+                joint_tag(k),
+                format!(
+                    "joint name {:?}: names may hold only letters, digits and `_ - . / :`",
+                    j.name
+                ),
+            ));
+        }
+        if let Some(first) = joints.insert(j.name.as_str(), k) {
+            let (l1, _) = joint_tag(first);
+            return Err(at(
+                joint_tag(k),
+                format!("joint `{}` is declared twice (also on line {l1})", j.name),
+            ));
+        }
+        let nums = j
+            .origin
+            .xyz
+            .0
+            .into_iter()
+            .chain(j.origin.rpy.0)
+            .chain(j.axis.xyz.0);
+        if nums.into_iter().any(|v| !v.is_finite()) {
+            return Err(at(joint_tag(k), format!("joint `{}`: its <origin> or <axis> has a number that is not finite (NaN, inf, or beyond ±1.8e308)", j.name)));
+        }
+        if is_moving(&j.joint_type) {
+            let a = j.axis.xyz.0;
+            let norm = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+            if norm < 1e-12 {
+                return Err(at(
+                    joint_tag(k),
+                    format!("joint `{}`: its <axis> is zero", j.name),
+                ));
+            }
+        }
+        if j.parent.link == j.child.link {
+            return Err(at(
+                joint_tag(k),
+                format!(
+                    "joint `{}`: its parent and child are the same link `{}`",
+                    j.name, j.child.link
+                ),
+            ));
+        }
+        if let Some(first) = parent_of.insert(j.child.link.as_str(), k) {
+            let (l1, _) = joint_tag(first);
+            return Err(at(
+                joint_tag(k),
+                format!(
+                    "link `{}` is the child of two joints, `{}` (line {l1}) and `{}`; a serial chain is a tree",
+                    j.child.link, robot.joints[first].name, j.name
+                ),
+            ));
+        }
+    }
+    // every link reaches the root in at most as many steps as there are joints
+    for l in &robot.links {
+        let mut cur = l.name.as_str();
+        for _ in 0..=robot.joints.len() {
+            match parent_of.get(cur) {
+                Some(&k) => cur = robot.joints[k].parent.link.as_str(),
+                None => break,
+            }
+        }
+        if let Some(&k) = parent_of.get(cur) {
+            return Err(at(
+                joint_tag(k),
+                format!(
+                    "the joints form a cycle through joint `{}` (link `{cur}` is its own ancestor)",
+                    robot.joints[k].name
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 fn is_moving(t: &urdf_rs::JointType) -> bool {
@@ -267,8 +441,30 @@ pub struct Imported {
 /// Builds the arm file for `file`'s chain (nothing is written).
 pub fn import(urdf_path: &Path, tip: Option<&str>, name: &str) -> Result<Imported, TaskError> {
     let file = urdf_path.display().to_string();
-    let text = std::fs::read_to_string(urdf_path)
+    let bytes = std::fs::read(urdf_path)
         .map_err(|e| TaskError::BadInput(format!("{file}: cannot read: {e}")))?;
+    let text = match String::from_utf8(bytes) {
+        Ok(t) => t,
+        Err(e) => {
+            let b = e.as_bytes();
+            let ok = &b[..e.utf8_error().valid_up_to()];
+            let line = ok.iter().filter(|&&c| c == b'\n').count() + 1;
+            let col = ok.iter().rev().take_while(|&&c| c != b'\n').count() + 1;
+            let hint = if b.starts_with(&[0xff, 0xfe]) || b.starts_with(&[0xfe, 0xff]) {
+                " (it looks like UTF-16)"
+            } else {
+                ""
+            };
+            return Err(TaskError::BadInput(format!(
+                "{file}:{line}:{col}: the URDF is not UTF-8 text{hint}; save it as UTF-8"
+            )));
+        }
+    };
+    if let Some((l, c)) = xml_too_deep(&text) {
+        return Err(TaskError::BadInput(format!(
+            "{file}:{l}:{c}: XML elements nested deeper than {MAX_XML_DEPTH} levels"
+        )));
+    }
     let robot = urdf_rs::read_from_string(&text).map_err(|e| {
         let msg = e.to_string();
         // The XML parsers say "Line: L, Column: C" (0- or 1-based by parser); point there.
@@ -323,6 +519,7 @@ pub fn import(urdf_path: &Path, tip: Option<&str>, name: &str) -> Result<Importe
             }
         }
     }
+    check_structure(&robot, &file, &text)?;
     let by_child: HashMap<&str, &urdf_rs::Joint> = robot
         .joints
         .iter()
@@ -414,7 +611,6 @@ pub fn import(urdf_path: &Path, tip: Option<&str>, name: &str) -> Result<Importe
             "{file}:1:1: no moving joint between the root `{root}` and the tip `{tip}`"
         )));
     }
-    let missing = links_without_inertial(&text);
     let links_by_name: HashMap<&str, &urdf_rs::Link> =
         robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
 
@@ -428,16 +624,8 @@ pub fn import(urdf_path: &Path, tip: Option<&str>, name: &str) -> Result<Importe
         let mut names = Vec::new();
         let mut stack: Vec<(&str, Tf)> = vec![(j.child.link.as_str(), Tf::ID)];
         while let Some((l, t)) = stack.pop() {
-            if missing.iter().any(|m| m == l) {
-                return Err(bad(
-                    &file,
-                    &text,
-                    &format!("<link name=\"{l}\""),
-                    format!(
-                        "link `{l}` has no <inertial>; a moving body needs its mass and inertia"
-                    ),
-                ));
-            }
+            // a link without <inertial> (a tool or flange frame) adds no mass;
+            // only a moving body whose total mass is zero is refused below
             body = body.merge(&Body::from_inertial(&links_by_name[l].inertial, &t));
             names.push(l.to_string());
             for c in children.get(l).into_iter().flatten() {

@@ -215,8 +215,52 @@ fn import_urdf_rejects_bad_files_and_writes_nothing() {
         ("branching.urdf", 4, "the chain branches at link `base`"),
         ("floating.urdf", 11, "joint `j2` is floating"),
         ("planar.urdf", 11, "joint `j2` is planar"),
-        ("missing_inertial.urdf", 7, "link `l2` has no <inertial>"),
+        (
+            "massless_body.urdf",
+            6,
+            "the body moved by joint `j2` (link `l2`) has no mass",
+        ),
         ("malformed.urdf", 10, "malformed URDF"),
+        (
+            "cycle.urdf",
+            11,
+            "the joints form a cycle through joint `ab`",
+        ),
+        (
+            "self_parent.urdf",
+            8,
+            "its parent and child are the same link `l1`",
+        ),
+        (
+            "two_parents.urdf",
+            9,
+            "link `l1` is the child of two joints, `j1` (line 7) and `j3`",
+        ),
+        (
+            "duplicate_joint.urdf",
+            8,
+            "joint `j1` is declared twice (also on line 7)",
+        ),
+        (
+            "injection.urdf",
+            8,
+            "joint name \"j2\\npub fn evil() {}\": names may hold only",
+        ),
+        (
+            "bidi.urdf",
+            6,
+            "link name \"l2\\u{202e}\": names may hold only",
+        ),
+        (
+            "nan_origin.urdf",
+            8,
+            "joint `j2`: its <origin> or <axis> has a number that is not finite",
+        ),
+        (
+            "huge_mass.urdf",
+            5,
+            "link `l1`: its <inertial> has a number that is not finite",
+        ),
     ];
     for (file, line, msg) in cases {
         let out_dir = scratch(file);
@@ -239,6 +283,66 @@ fn import_urdf_rejects_bad_files_and_writes_nothing() {
         assert!(stderr.contains(msg), "{file}: expected `{msg}` in {stderr}");
         assert!(!out.exists(), "{file}: wrote {}", out.display());
     }
+    // Generated at run time: 100 000 nested elements, and UTF-16 text.
+    let gen_dir = scratch("generated-urdf");
+    std::fs::create_dir_all(&gen_dir).unwrap();
+    let deep = gen_dir.join("deep.urdf");
+    std::fs::write(
+        &deep,
+        format!(
+            "<robot name=\"r\">\n{}{}</robot>\n",
+            "<a>".repeat(100_000),
+            "</a>".repeat(100_000)
+        ),
+    )
+    .unwrap();
+    let utf16 = gen_dir.join("utf16.urdf");
+    let mut bytes = vec![0xff, 0xfe];
+    for u in "<robot name=\"r\"/>".encode_utf16() {
+        bytes.extend(u.to_le_bytes());
+    }
+    std::fs::write(&utf16, bytes).unwrap();
+    for (path, line, msg) in [
+        (&deep, 2, "XML elements nested deeper than 64 levels"),
+        (
+            &utf16,
+            1,
+            "the URDF is not UTF-8 text (it looks like UTF-16)",
+        ),
+    ] {
+        let out = gen_dir.join("arm.rs");
+        let res = xtask()
+            .args(["import-urdf"])
+            .arg(path)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&res.stderr);
+        assert_eq!(res.status.code(), Some(2), "{}: {stderr}", path.display());
+        assert!(
+            stderr.starts_with(&format!("{}:{line}:", path.display())),
+            "{stderr}"
+        );
+        assert!(stderr.contains(msg), "{stderr}");
+        assert!(!out.exists());
+    }
+    // A link without <inertial> (an empty tool or flange frame) is zero mass,
+    // not an error, when the body it belongs to has mass.
+    let out = scratch("tool-frame").join("arm.rs");
+    let res = xtask()
+        .args(["import-urdf"])
+        .arg(dir.join("missing_inertial.urdf"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    assert!(out.exists());
     // A tip that is not a link.
     let out = scratch("tip").join("arm.rs");
     let res = xtask()

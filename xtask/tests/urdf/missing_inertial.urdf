@@ -1,5 +1,5 @@
 <?xml version="1.0"?>
-<!-- Test fixture: a 2R arm with a tilted second axis, a fixed tool and a fixed link between the joints. -->
+<!-- Test fixture: a 2R arm with a tilted second axis, a fixed tool and a fixed link between the joints; link l2 has no inertial (the tool carries the mass of its body), which imports. -->
 <robot name="missing_inertial">
   <link name="base"/>
   <link name="l1"><inertial><origin xyz="0 0 0.1" rpy="0 0 0"/><mass value="1.5"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.002"/></inertial></link>
