@@ -111,6 +111,16 @@ pub fn find_arm_blocks(text: &str) -> Result<Vec<(TokenStream, Span)>, Errors> {
     Ok(blocks)
 }
 
+/// Space-like characters that are not Rust whitespace (no-break, en, em,
+/// zero-width spaces, …).
+fn is_unicode_space(c: char) -> bool {
+    matches!(
+        c,
+        '\u{a0}' | '\u{1680}' | '\u{2000}'
+            ..='\u{200d}' | '\u{202f}' | '\u{205f}' | '\u{3000}' | '\u{feff}'
+    )
+}
+
 /// Deepest nesting of `( [ {` in a model file: the token trees of a deeper
 /// file would overflow the stack while they are parsed and dropped.
 pub const MAX_DELIMITER_NESTING: usize = 256;
@@ -191,6 +201,15 @@ fn delimiter_error(text: &str) -> Option<Error> {
             advance('\'', &mut line, &mut col);
             i += 1;
             continue;
+        }
+        if is_unicode_space(c) && !(c == '\u{feff}' && i == 0) {
+            // rustc rejects these outside strings and comments; so must the
+            // xtask route, or the two would disagree
+            return Some(Error::at(
+                line,
+                col,
+                format!("unknown start of token: {}", c.escape_unicode()),
+            ));
         }
         match c {
             '(' | '[' | '{' => {
@@ -286,7 +305,7 @@ pub fn generate_from_file_with(text: &str, libm: Option<bool>) -> Result<Vec<Mod
     for m in &models {
         if names.contains(&m.name) {
             return Err(Errors::one(Error::new(
-                Span::call_site(),
+                m.span,
                 format!("two arms are named `{}` in this file", m.name),
             )));
         }

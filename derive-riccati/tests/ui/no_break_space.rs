@@ -1,0 +1,5 @@
+derive_riccati::arm! {
+    name: cyl,
+}
+
+fn main() {}
