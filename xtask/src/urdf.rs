@@ -876,10 +876,23 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
         ));
     };
     let out = std::path::PathBuf::from(out);
-    let name = name.unwrap_or_else(|| {
-        out.file_stem()
-            .map_or("arm".into(), |s| s.to_string_lossy().to_string())
-    });
+    let (name, source) = match name {
+        Some(n) => (n, "--name"),
+        None => (
+            out.file_stem()
+                .map_or("arm".into(), |s| s.to_string_lossy().to_string()),
+            "the --out file's stem (or give --name)",
+        ),
+    };
+    let ident = name.starts_with(|c: char| c.is_ascii_lowercase() || c == '_')
+        && name.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+        && name != "_"
+        && name.len() <= 100;
+    if !ident {
+        return Err(TaskError::BadInput(format!(
+            "import-urdf: the arm name `{name}` from {source} is not a snake_case Rust identifier of at most 100 characters (e.g. `left_arm`)"
+        )));
+    }
     let imp = import(Path::new(&file), tip.as_deref(), &name)?;
     // The file must generate: a failure here is the importer's bug, not the user's.
     riccati_core::generate_from_file(&imp.text).map_err(|e| {
@@ -890,6 +903,13 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
     })?;
     write_atomic(&out, &imp.text)
         .map_err(|e| TaskError::Other(format!("{}: {e}", out.display())))?;
+    if imp.joints.len() > 4 {
+        eprintln!(
+            "import-urdf: {} joints, so the arm is written with `jacobians: false`: the four Jacobian functions (needed only by the `paper` and `flow` simulation controllers; the tracker and `sdre` do without) would dominate the module's size and compile time. Set `jacobians: true` in {} to have them.",
+            imp.joints.len(),
+            out.display()
+        );
+    }
     println!(
         "{}: {} joints ({}){} -> {}",
         file,
