@@ -8,6 +8,7 @@ derive_riccati::arm! {
     /// panda (7-DOF), imported from the URDF `panda.urdf`.
     name: panda,
     joints: [q1, q2, q3, q4, q5, q6, q7],
+    joint_names: ["panda_joint1", "panda_joint2", "panda_joint3", "panda_joint4", "panda_joint5", "panda_joint6", "panda_joint7"],
     params: {
         g: 9.81,
         o1z: 0.333,

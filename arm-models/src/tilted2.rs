@@ -7,6 +7,7 @@ derive_riccati::arm! {
     /// tilted2 (2-DOF), imported from the URDF `tilted2.urdf`.
     name: tilted2,
     joints: [q1, q2],
+    joint_names: ["j1", "j2"],
     params: {
         g: 9.81,
         o1z: 0.3,

@@ -7,6 +7,7 @@ derive_riccati::arm! {
     /// ur5 (6-DOF), imported from the URDF `ur5_robot.urdf`.
     name: ur5,
     joints: [q1, q2, q3, q4, q5, q6],
+    joint_names: ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"],
     params: {
         g: 9.81,
         o1z: 0.089159,

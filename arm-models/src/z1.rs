@@ -8,6 +8,7 @@ derive_riccati::arm! {
     /// z1_description (6-DOF), imported from the URDF `z1.urdf`.
     name: z1,
     joints: [q1, q2, q3, q4, q5, q6],
+    joint_names: ["joint1", "joint2", "joint3", "joint4", "joint5", "joint6"],
     params: {
         g: 9.81,
         o1z: 0.0585,

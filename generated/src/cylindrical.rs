@@ -10,6 +10,8 @@ pub const DOF: usize = 3;
 pub const STATE: usize = 6;
 /// Unique entries of the symmetric S, STATE·(STATE+1)/2.
 pub const RICCATI: usize = 21;
+/// The joints' names, in the order of q (the model's `joint_names`, or its joint identifiers).
+pub const JOINT_NAMES: [&str; DOF] = ["q1", "q2", "q3"];
 /// Run-time parameters: the model's parameters and the weights Q, R of eq. 13.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {

@@ -10,6 +10,8 @@ pub const DOF: usize = 2;
 pub const STATE: usize = 4;
 /// Unique entries of the symmetric S, STATE·(STATE+1)/2.
 pub const RICCATI: usize = 10;
+/// The joints' names, in the order of q (the model's `joint_names`, or its joint identifiers).
+pub const JOINT_NAMES: [&str; DOF] = ["q1", "q2"];
 /// Run-time parameters: the model's parameters and the weights Q, R of eq. 13.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {

@@ -181,6 +181,8 @@ pub struct Model {
     pub libm: bool,
     /// The arm block (for errors found after validation).
     pub span: Span,
+    /// The joints' external names (`joint_names:`), or the joint identifiers.
+    pub joint_names: Vec<String>,
 }
 
 impl Model {
@@ -1132,6 +1134,30 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
     if let Some(f) = ctx.take_fault() {
         return Err(Errors::one(Error::new(def.span, f)));
     }
+    let joint_names: Vec<String> = match &def.joint_names {
+        Some(f) => {
+            if f.value.len() != joints.len() {
+                return Err(Errors::one(Error::new(
+                    f.key.span(),
+                    format!(
+                        "joint_names has {} names for {} joints",
+                        f.value.len(),
+                        joints.len()
+                    ),
+                )));
+            }
+            for (n, span) in &f.value {
+                if n.is_empty() || n.len() > 128 || n.chars().any(char::is_control) {
+                    return Err(Errors::one(Error::new(
+                        *span,
+                        "a joint name must be 1 to 128 characters without control characters",
+                    )));
+                }
+            }
+            f.value.iter().map(|(n, _)| n.clone()).collect()
+        }
+        None => joints.clone(),
+    };
     Ok(Model {
         name,
         docs: def.docs.clone(),
@@ -1153,6 +1179,7 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         split_above: def.split_above.as_ref().map_or(SPLIT_ABOVE, |f| f.value),
         libm: def.math.as_ref().is_some_and(|f| f.value),
         span: def.name.value.span(),
+        joint_names,
     })
 }
 

@@ -538,6 +538,7 @@ pub fn generate(model: &mut Model) -> Module {
     };
     let q_full = weight_rows(&model.q_weight, "q_weight", ns);
     let r_full = weight_rows(&model.r_weight, "r_weight", n);
+    let joint_name_lits = model.joint_names.iter().map(|n| Literal::string(n));
     let (dof, ns_lit, nr_lit) = (idx(n), idx(ns), idx(nr));
     let zero = lit(0.0);
     let _ = &zero;
@@ -549,6 +550,8 @@ pub fn generate(model: &mut Model) -> Module {
         pub const STATE: usize = #ns_lit;
         /// Unique entries of the symmetric S, STATE·(STATE+1)/2.
         pub const RICCATI: usize = #nr_lit;
+        /// The joints' names, in the order of q (the model's `joint_names`, or its joint identifiers).
+        pub const JOINT_NAMES: [&str; DOF] = [#(#joint_name_lits),*];
 
         /// Run-time parameters: the model's parameters and the weights Q, R of eq. 13.
         #[derive(Clone, Copy, Debug, PartialEq)]
@@ -601,6 +604,18 @@ pub fn generate(model: &mut Model) -> Module {
         model.joints.join(", ")
     ));
     mdocs.push(" State x = [q, q̇]; matrices are row-major `[row][col]`; S is packed as its row-major upper triangle.".into());
+    if model.joint_names != model.joints {
+        let pairs: Vec<String> = model
+            .joints
+            .iter()
+            .zip(&model.joint_names)
+            .map(|(j, n)| format!("{j} = `{n}`"))
+            .collect();
+        mdocs.push(format!(
+            " Joint names (`JOINT_NAMES`): {}.",
+            pairs.join(", ")
+        ));
+    }
     if !model.jacobians {
         mdocs.push(
             " Generated with `jacobians: false`: the four Jacobian functions are left out.".into(),

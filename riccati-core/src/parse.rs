@@ -141,11 +141,14 @@ pub struct ArmDef {
     /// `math: std | libm` (default std): emit `x.sin()` or `libm::sin(x)`
     /// (the latter for `#![no_std]` crates)
     pub math: Option<Field<bool>>,
+    /// `joint_names: ["..", ..]`: the joints' names outside the arm language
+    /// (a URDF's), one string per joint, each with its span
+    pub joint_names: Option<Field<Vec<(String, Span)>>>,
     /// Span of the whole block (for errors about missing fields).
     pub span: Span,
 }
 
-const FIELDS: [&str; 13] = [
+const FIELDS: [&str; 14] = [
     "name",
     "joints",
     "params",
@@ -159,6 +162,7 @@ const FIELDS: [&str; 13] = [
     "jacobians",
     "split_above",
     "math",
+    "joint_names",
 ];
 
 /// Splits a token sequence at top-level commas. Each piece carries the span of
@@ -403,6 +407,39 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
         },
         None => None,
     };
+    let joint_names = match take("joint_names") {
+        Some((_, key, v, vspan)) => match v.as_slice() {
+            [TokenTree::Group(g)] if g.delimiter() == Delimiter::Bracket => {
+                let mut names = Vec::new();
+                for (piece, end) in split_commas(g.stream().into_iter().collect(), g.span()) {
+                    let lit = match piece.as_slice() {
+                        [TokenTree::Literal(l)] => syn::parse2::<syn::LitStr>(TokenStream::from(
+                            TokenTree::Literal(l.clone()),
+                        ))
+                        .ok()
+                        .map(|s| (s.value(), l.span())),
+                        _ => None,
+                    };
+                    match lit {
+                        Some(n) => names.push(n),
+                        None => errs.push(Error::new(
+                            piece.first().map_or(end, TokenTree::span),
+                            "expected a string literal (a joint's name)",
+                        )),
+                    }
+                }
+                Some(Field { key, value: names })
+            }
+            _ => {
+                errs.push(Error::new(
+                    vspan,
+                    "expected a list of strings, e.g. `joint_names: [\"shoulder\", \"elbow\"]`",
+                ));
+                None
+            }
+        },
+        None => None,
+    };
     let math = match take("math") {
         Some((_, key, v, vspan)) => match v.as_slice() {
             [TokenTree::Ident(id)] if id == "std" || id == "libm" => Some(Field {
@@ -533,6 +570,7 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
             jacobians,
             split_above,
             math,
+            joint_names,
             span: block_span,
         }),
         _ => Err(Errors::one(Error::new(

@@ -451,3 +451,11 @@ fn discrete_solution_tends_to_the_continuous_one_as_dt_shrinks() {
     }
     assert!(last < 1e-2, "{last:e}");
 }
+
+#[test]
+fn modules_name_their_joints() {
+    assert_eq!(generated::cylindrical::JOINT_NAMES, ["q1", "q2", "q3"]);
+    // imported arms carry the URDF's names
+    assert_eq!(generated::panda::JOINT_NAMES[0], "panda_joint1");
+    assert_eq!(generated::ur5::JOINT_NAMES[5], "wrist_3_joint");
+}

@@ -787,9 +787,10 @@ pub fn import(urdf_path: &Path, tip: Option<&str>, name: &str) -> Result<Importe
     );
     let _ = write!(
         out,
-        "derive_riccati::arm! {{\n    /// {} ({n}-DOF), imported from the URDF `{source}`.\n    name: {name},\n    joints: [{}],\n    params: {{\n{ptext}    }},\n    kinematics: {{\n        gravity: [0, 0, -g],\n        convention: urdf,\n        links: [\n{links_text}        ],\n    }},\n    q_weight: [{}],\n    r_weight: [{}],\n    jacobians: {},\n}}\n",
+        "derive_riccati::arm! {{\n    /// {} ({n}-DOF), imported from the URDF `{source}`.\n    name: {name},\n    joints: [{}],\n    joint_names: [{}],\n    params: {{\n{ptext}    }},\n    kinematics: {{\n        gravity: [0, 0, -g],\n        convention: urdf,\n        links: [\n{links_text}        ],\n    }},\n    q_weight: [{}],\n    r_weight: [{}],\n    jacobians: {},\n}}\n",
         robot.name,
         joints.join(", "),
+        urdf_names.iter().map(|n| format!("{n:?}")).collect::<Vec<_>>().join(", "),
         q_weight.join(", "),
         r_placeholder.join(", "),
         n <= 4,
@@ -885,7 +886,9 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
         ),
     };
     let ident = name.starts_with(|c: char| c.is_ascii_lowercase() || c == '_')
-        && name.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+        && name
+            .chars()
+            .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
         && name != "_"
         && name.len() <= 100;
     if !ident {
