@@ -300,18 +300,9 @@ fn check_links(
             if let Some((i, span)) = eval(low, v) {
                 if i.len() == 6 && i.iter().all(|x| x.is_finite()) {
                     let t = [[i[0], i[1], i[2]], [i[1], i[3], i[4]], [i[2], i[4], i[5]]];
-                    let mut e = symmetric_eigenvalues_3(t);
-                    e.sort_by(f64::total_cmp);
-                    let scale = e[2].abs().max(1e-300);
-                    if e[0] < -1e-9 * scale {
+                    if let Some(why) = inertia_problem(t) {
                         errs.push(Error::new(span, format!(
-                            "{which}: the inertia tensor is not positive semi-definite (principal moments {:.4e}, {:.4e}, {:.4e} at the parameter defaults); if that is intended, add `allow_inconsistent_inertia: true` to the link",
-                            e[0], e[1], e[2]
-                        )));
-                    } else if e[0] + e[1] < e[2] - 1e-9 * scale {
-                        errs.push(Error::new(span, format!(
-                            "{which}: the inertia tensor breaks the triangle inequality of a rigid body (principal moments {:.4e} + {:.4e} < {:.4e} at the parameter defaults); if that is intended, add `allow_inconsistent_inertia: true` to the link",
-                            e[0], e[1], e[2]
+                            "{which}: {why} at the parameter defaults; if that is intended, add `allow_inconsistent_inertia: true` to the link"
                         )));
                     }
                 } else if i.iter().any(|x| x.is_infinite()) {
@@ -338,6 +329,28 @@ fn check_links(
         }
     }
     errs
+}
+
+/// Why an inertia tensor (about the centre of mass) is not a rigid body's:
+/// not positive semi-definite, or principal moments breaking the triangle
+/// inequality I₁ + I₂ ≥ I₃ (both with a 1e-9 relative tolerance).
+pub fn inertia_problem(t: [[f64; 3]; 3]) -> Option<String> {
+    let mut e = symmetric_eigenvalues_3(t);
+    e.sort_by(f64::total_cmp);
+    let scale = e[2].abs().max(1e-300);
+    if e[0] < -1e-9 * scale {
+        Some(format!(
+            "the inertia tensor is not positive semi-definite (principal moments {:.4e}, {:.4e}, {:.4e})",
+            e[0], e[1], e[2]
+        ))
+    } else if e[0] + e[1] < e[2] - 1e-9 * scale {
+        Some(format!(
+            "the inertia tensor breaks the triangle inequality of a rigid body (principal moments {:.4e} + {:.4e} < {:.4e})",
+            e[0], e[1], e[2]
+        ))
+    } else {
+        None
+    }
 }
 
 /// Eigenvalues of a symmetric 3 × 3 matrix by cyclic Jacobi rotations.
@@ -751,6 +764,21 @@ fn matrix<'a>(
     }
 }
 
+/// Why a weight entry is unusable: not finite, or subnormal (below
+/// 2.2e-308, where precision is lost and R⁻¹ overflows), or beyond 1e150
+/// (where the Riccati products overflow).
+fn abnormal(x: f64) -> Option<&'static str> {
+    if !x.is_finite() {
+        Some("not finite")
+    } else if x != 0.0 && x.abs() < f64::MIN_POSITIVE {
+        Some("subnormal (below 2.2e-308); weights must be normal numbers")
+    } else if x.abs() > 1e150 {
+        Some("beyond 1e150, where the Riccati products overflow")
+    } else {
+        None
+    }
+}
+
 fn weight(
     low: &mut Lowerer<'_>,
     v: &Value,
@@ -765,6 +793,9 @@ fn weight(
         let mut out = Vec::with_capacity(len);
         for (e, _) in items {
             let x = low.constant(e)?;
+            if let Some(why) = abnormal(x) {
+                return Err(Error::new(e.span(), format!("{what} entry {x:e} is {why}")));
+            }
             if strict && x <= 0.0 {
                 return Err(Error::new(
                     e.span(),
@@ -788,6 +819,12 @@ fn weight(
     for (i, row) in rows.iter().enumerate() {
         for (j, (e, _)) in row.iter().enumerate() {
             m[i][j] = low.constant(e)?;
+            if let Some(why) = abnormal(m[i][j]) {
+                return Err(Error::new(
+                    e.span(),
+                    format!("{what} entry {:e} is {why}", m[i][j]),
+                ));
+            }
         }
     }
     for i in 0..len {

@@ -302,6 +302,20 @@ fn check_structure(robot: &urdf_rs::Robot, file: &str, text: &str) -> Result<(),
         if nums.into_iter().any(|v| !v.is_finite()) {
             return Err(at(link_tag(k), format!("link `{}`: its <inertial> has a number that is not finite (NaN, inf, or beyond ±1.8e308)", l.name)));
         }
+        if i.mass.value < 0.0 {
+            return Err(at(
+                link_tag(k),
+                format!("link `{}`: its mass is negative ({})", l.name, i.mass.value),
+            ));
+        }
+        let t = [
+            [i.inertia.ixx, i.inertia.ixy, i.inertia.ixz],
+            [i.inertia.ixy, i.inertia.iyy, i.inertia.iyz],
+            [i.inertia.ixz, i.inertia.iyz, i.inertia.izz],
+        ];
+        if let Some(why) = riccati_core::model::inertia_problem(t) {
+            return Err(at(link_tag(k), format!("link `{}`: {why}", l.name)));
+        }
     }
     let mut joints: HashMap<&str, usize> = HashMap::new();
     let mut parent_of: HashMap<&str, usize> = HashMap::new();
