@@ -34,6 +34,7 @@ pub mod kinematics;
 pub mod model;
 pub mod module;
 pub mod parse;
+pub mod progress;
 pub mod rational;
 pub mod rng;
 pub mod simplify;

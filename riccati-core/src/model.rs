@@ -200,6 +200,13 @@ const RUST_KEYWORDS: &[&str] = &[
     "override", "priv", "typeof", "unsized", "virtual", "yield", "try", "gen",
 ];
 
+/// Most joints an arm may have.
+pub const MAX_DOF: usize = 24;
+
+/// Most joints an arm may have with `jacobians: true` (measured: 12 joints
+/// with a diagonal M generate in 3.3 s to a 2.1 MB file, growing as ≈ n^5.8).
+pub const MAX_DOF_WITH_JACOBIANS: usize = 12;
+
 /// Longest arm name: the module is written to `<name>.rs`, and file systems
 /// limit a file name to 255 bytes.
 const MAX_NAME: usize = 100;
@@ -956,6 +963,32 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         return Err(errs);
     }
     let n = joints.len();
+    // Sizes beyond which generation would run for minutes and emit tens of
+    // megabytes: refused with the stage and the way out, not started.
+    if n > MAX_DOF {
+        return Err(Errors::one(Error::new(
+            def.joints.value.1,
+            format!(
+                "{n} joints: at most {MAX_DOF} are supported (the Riccati equation of {n} joints has {} entries)",
+                2 * n * (2 * n + 1) / 2
+            ),
+        )));
+    }
+    let jacobians = def.jacobians.as_ref().is_none_or(|f| f.value);
+    if jacobians && n > MAX_DOF_WITH_JACOBIANS {
+        let nr = 2 * n * (2 * n + 1) / 2;
+        let span = def
+            .jacobians
+            .as_ref()
+            .map_or(def.name.value.span(), |f| f.key.span());
+        return Err(Errors::one(Error::new(
+            span,
+            format!(
+                "{n} joints with the Jacobian functions: ∂Ṡ/∂s alone would be a {nr} × {nr} matrix; above {MAX_DOF_WITH_JACOBIANS} joints set `jacobians: false` (the tracker and the sdre and pid controllers need no Jacobians)"
+            ),
+        )));
+    }
+    crate::progress::stage(&name, "M, C and G (derivation and simplification)");
     let mut ctx = Ctx::new();
     let q: Vec<Id> = joints.iter().map(|j| ctx.named(j)).collect();
     let dq: Vec<Id> = velocities.iter().map(|v| ctx.named(v)).collect();

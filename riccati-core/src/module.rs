@@ -230,6 +230,10 @@ fn docs(lines: &[&str]) -> Vec<String> {
 
 /// Builds the generated module of a model.
 pub fn generate(model: &mut Model) -> Module {
+    crate::progress::stage(
+        &model.name,
+        "the controller's equations (A, B, ẋ, Ṡ, u and their Jacobians)",
+    );
     let sys = System::build(model);
     // C(q, q̇)·v and M(q)·v for an input vector v (the feedforward of a
     // tracker: C q̇_d and M q̈_d), from the same M and C as the rest
@@ -466,6 +470,7 @@ pub fn generate(model: &mut Model) -> Module {
         if !model.jacobians && jacobian_fns.contains(&spec.name) {
             continue;
         }
+        crate::progress::stage(&model.name, &format!("emitting `{}`", spec.name));
         let split = jacobian_fns.contains(&spec.name)
             && matches!(spec.shape, Shape::Matrix(_))
             && codegen::op_estimate(ctx, &spec.shape.ids()) > model.split_above;
@@ -475,6 +480,7 @@ pub fn generate(model: &mut Model) -> Module {
             emit_fn(ctx, map, spec)
         });
     }
+    crate::progress::stage(&model.name, "assembling the module");
     let stats = fns.iter().map(|f| (f.name.clone(), f.ops)).collect();
     let fn_tokens = fns.iter().map(|f| &f.tokens);
 

@@ -117,7 +117,25 @@ fn run(args: &[String]) -> Result<(), TaskError> {
     }
 }
 
+/// Prints a stage on stderr when the previous one (of the same model) ran
+/// longer than two seconds, so a long generation shows where it is.
+fn report_stage(model: &str, stage: &str) {
+    use std::sync::Mutex;
+    use std::time::Instant;
+    static LAST: Mutex<Option<(String, String, Instant)>> = Mutex::new(None);
+    let Ok(mut last) = LAST.lock() else { return };
+    let now = Instant::now();
+    if let Some((m, s, t)) = last.as_ref() {
+        let secs = now.duration_since(*t).as_secs_f64();
+        if m == model && secs > 2.0 {
+            eprintln!("{m}: {s}: {secs:.1} s");
+        }
+    }
+    *last = Some((model.to_string(), stage.to_string(), now));
+}
+
 fn main() -> ExitCode {
+    riccati_core::progress::set_reporter(report_stage);
     let args: Vec<String> = std::env::args().skip(1).collect();
     match run(&args) {
         Ok(()) => ExitCode::SUCCESS,

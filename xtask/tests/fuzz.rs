@@ -382,3 +382,49 @@ fn generation_does_not_depend_on_the_working_directory() {
     std::fs::create_dir_all(&b).unwrap();
     assert_eq!(text(&a), text(&b));
 }
+
+/// A diagonal-M arm of `n` joints.
+fn big_arm(n: usize, jacobians: bool) -> String {
+    let joints: Vec<String> = (1..=n).map(|i| format!("q{i}")).collect();
+    let rows: Vec<String> = (0..n)
+        .map(|i| {
+            let r: Vec<String> = (0..n)
+                .map(|k| {
+                    if k == i {
+                        format!("1 + q{}^2", (i + 1) % n + 1)
+                    } else {
+                        "0".into()
+                    }
+                })
+                .collect();
+            format!("[{}]", r.join(", "))
+        })
+        .collect();
+    format!(
+        "derive_riccati::arm! {{\n    name: big,\n    joints: [{}],\n    mass: [{}],\n    gravity: [{}],\n    q_weight: [{}],\n    r_weight: [{}],\n    jacobians: {jacobians},\n}}\n",
+        joints.join(", "),
+        rows.join(", "),
+        vec!["0"; n].join(", "),
+        vec!["1"; 2 * n].join(", "),
+        vec!["0.1"; n].join(", "),
+    )
+}
+
+/// Arms too large to generate in reasonable time and space are refused up
+/// front with the reason and the way out (they used to run for minutes);
+/// 20 joints without Jacobians generate.
+#[test]
+fn oversized_arms_are_refused_with_the_reason() {
+    expect_bad(
+        &big_arm(60, false),
+        "dof60",
+        "3",
+        "60 joints: at most 24 are supported",
+    );
+    expect_bad(&big_arm(13, true), "jac13", "8", "set `jacobians: false`");
+    let dir = scratch("dof20");
+    let input = dir.join("model.rs");
+    std::fs::write(&input, big_arm(20, false)).unwrap();
+    let g = generate_source(&input, "model.rs", &dir.join("out")).unwrap();
+    assert_eq!(g[0].module.riccati_len, 820);
+}
