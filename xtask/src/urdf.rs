@@ -407,10 +407,34 @@ fn is_moving(t: &urdf_rs::JointType) -> bool {
     )
 }
 
-/// An angle as arm-language text: exact multiples of π/2, else the number.
-fn angle_text(a: f64) -> (String, bool) {
+/// Angles within this of a multiple of π/2 are written exactly by default.
+pub const SNAP_TOL: f64 = 1e-9;
+
+/// How the angles of an import were snapped.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Snapping {
+    /// angles written as exact multiples of π/2
+    pub snapped: usize,
+    /// the largest change that made, rad
+    pub largest_change: f64,
+    /// angles within 1e-3 of a multiple of π/2 but outside the tolerance
+    /// (they stay run-time parameters, which costs operations)
+    pub near_misses: usize,
+}
+
+/// An angle as arm-language text: a multiple of π/2 when within `tol` of
+/// one (exact), else the number.
+fn angle_text(a: f64, tol: f64, stats: &mut Snapping) -> (String, bool) {
     let k = (a / FRAC_PI_2).round();
-    if (a - k * FRAC_PI_2).abs() < 1e-9 {
+    let off = (a - k * FRAC_PI_2).abs();
+    if off >= tol && off < 1e-3 {
+        stats.near_misses += 1;
+    }
+    if off < tol {
+        if off > 0.0 {
+            stats.snapped += 1;
+            stats.largest_change = stats.largest_change.max(off);
+        }
         let t = match k as i64 {
             0 => "0".to_string(),
             1 => "pi/2".to_string(),
@@ -444,6 +468,8 @@ impl Params {
 
 /// What an import produced (for the command's summary).
 pub struct Imported {
+    /// how the angles were snapped to multiples of π/2
+    pub snapping: Snapping,
     /// The arm file's text.
     pub text: String,
     /// The URDF names of the chain's moving joints.
@@ -454,6 +480,17 @@ pub struct Imported {
 
 /// Builds the arm file for `file`'s chain (nothing is written).
 pub fn import(urdf_path: &Path, tip: Option<&str>, name: &str) -> Result<Imported, TaskError> {
+    import_with(urdf_path, tip, name, SNAP_TOL)
+}
+
+/// [`import`] with angles within `snap_tol` of a multiple of π/2 written exactly.
+pub fn import_with(
+    urdf_path: &Path,
+    tip: Option<&str>,
+    name: &str,
+    snap_tol: f64,
+) -> Result<Imported, TaskError> {
+    let mut snapping = Snapping::default();
     let file = urdf_path.display().to_string();
     let bytes = std::fs::read(urdf_path)
         .map_err(|e| TaskError::BadInput(format!("{file}: cannot read: {e}")))?;
@@ -702,7 +739,7 @@ pub fn import(urdf_path: &Path, tip: Option<&str>, name: &str) -> Result<Importe
         let rpy_t: Vec<String> = ["roll", "pitch", "yaw"]
             .iter()
             .enumerate()
-            .map(|(a, n)| match angle_text(rpy[a]) {
+            .map(|(a, n)| match angle_text(rpy[a], snap_tol, &mut snapping) {
                 (s, true) => s,
                 _ => params.value(format!("{n}{i}"), rpy[a]),
             })
@@ -825,6 +862,7 @@ pub fn import(urdf_path: &Path, tip: Option<&str>, name: &str) -> Result<Importe
         text: out,
         joints: urdf_names,
         locked,
+        snapping,
     })
 }
 
@@ -870,12 +908,24 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
     let mut tip = None;
     let mut out = None;
     let mut name = None;
+    let mut snap_tol = SNAP_TOL;
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
             "--tip" => tip = it.next().cloned(),
             "--out" => out = it.next().cloned(),
             "--name" => name = it.next().cloned(),
+            "--snap-tol" => {
+                let v = it.next().and_then(|v| v.parse::<f64>().ok());
+                match v {
+                    Some(t) if t.is_finite() && t > 0.0 && t <= 0.1 => snap_tol = t,
+                    _ => {
+                        return Err(TaskError::BadInput(
+                            "import-urdf: --snap-tol needs a tolerance in radians in (0, 0.1], e.g. --snap-tol 1e-4".into(),
+                        ))
+                    }
+                }
+            }
             s if s.starts_with("--") => {
                 return Err(TaskError::Other(format!(
                     "import-urdf: unknown option `{s}`"
@@ -886,7 +936,7 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
     }
     let (Some(file), Some(out)) = (file, out) else {
         return Err(TaskError::Other(
-            "usage: cargo xtask import-urdf FILE [--tip LINK] [--name NAME] --out arm-models/src/NAME.rs"
+            "usage: cargo xtask import-urdf FILE [--tip LINK] [--name NAME] [--snap-tol RAD] --out arm-models/src/NAME.rs"
                 .into(),
         ));
     };
@@ -910,7 +960,20 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
             "import-urdf: the arm name `{name}` from {source} is not a snake_case Rust identifier of at most 100 characters (e.g. `left_arm`)"
         )));
     }
-    let imp = import(Path::new(&file), tip.as_deref(), &name)?;
+    let imp = import_with(Path::new(&file), tip.as_deref(), &name, snap_tol)?;
+    let sn = imp.snapping;
+    if sn.snapped > 0 {
+        eprintln!(
+            "import-urdf: {} angle(s) written as exact multiples of π/2 (tolerance {snap_tol:e} rad); the largest change is {:.3e} rad",
+            sn.snapped, sn.largest_change
+        );
+    }
+    if sn.near_misses > 0 {
+        eprintln!(
+            "import-urdf: {} angle(s) lie within 1e-3 rad of a multiple of π/2 but outside the tolerance {snap_tol:e} rad, so they stay run-time parameters (costing operations: a rotation with an exact right angle has exact zeros); if the URDF rounds π/2, try --snap-tol 1e-3",
+            sn.near_misses
+        );
+    }
     // The file must generate: a failure here is the importer's bug, not the user's.
     riccati_core::generate_from_file(&imp.text).map_err(|e| {
         TaskError::Other(format!(

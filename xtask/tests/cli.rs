@@ -443,3 +443,56 @@ fn a_target_that_cannot_be_replaced_leaves_every_file_unwritten() {
         "written: {left:?}"
     );
 }
+
+/// A URDF that rounds π/2 (1.5708): by default the angles stay parameters
+/// and the import says how many were near misses; `--snap-tol 1e-4` writes
+/// them exactly and prints the largest change it made.
+#[test]
+fn snap_tolerance_is_an_option_with_its_error_reported() {
+    let dir = scratch("snap");
+    std::fs::create_dir_all(&dir).unwrap();
+    let src = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/urdf/missing_inertial.urdf"),
+    )
+    .unwrap()
+    .replace("rpy=\"1.5707963267948966 0 0\"", "rpy=\"1.5708 0 0\"");
+    let urdf = dir.join("rounded.urdf");
+    std::fs::write(&urdf, src).unwrap();
+    let run = |extra: &[&str], out: &Path| {
+        let res = xtask()
+            .args(["import-urdf"])
+            .arg(&urdf)
+            .args(extra)
+            .arg("--out")
+            .arg(out)
+            .output()
+            .unwrap();
+        assert!(
+            res.status.success(),
+            "{}",
+            String::from_utf8_lossy(&res.stderr)
+        );
+        (
+            String::from_utf8_lossy(&res.stderr).into_owned(),
+            std::fs::read_to_string(out).unwrap(),
+        )
+    };
+    let (err, text) = run(&[], &dir.join("a.rs"));
+    assert!(err.contains("2 angle(s) lie within 1e-3 rad"), "{err}");
+    assert!(text.contains("roll"), "the rounded angles stay parameters");
+    let (err, text) = run(&["--snap-tol", "1e-4"], &dir.join("b.rs"));
+    assert!(
+        err.contains("2 angle(s) written as exact multiples of π/2"),
+        "{err}"
+    );
+    assert!(err.contains("3.600e-6 rad"), "{err}");
+    assert!(!text.contains("roll"));
+    let bad = xtask()
+        .args(["import-urdf"])
+        .arg(&urdf)
+        .args(["--snap-tol", "1", "--out"])
+        .arg(dir.join("c.rs"))
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+}
