@@ -97,7 +97,17 @@ pub fn find_arm_blocks(text: &str) -> Result<Vec<(TokenStream, Span)>, Errors> {
         }
         let mut out = Errors::default();
         for err in e {
-            out.push(Error::new(err.span(), err.to_string()));
+            let (start, end) = (err.span().start(), err.span().end());
+            let site = Span::call_site().start();
+            if start == end && start.line == site.line && start.column == site.column {
+                // syn reports the end of the input without a location: point
+                // after the last character, where the input stops
+                let line = text.lines().count().max(1);
+                let col = text.lines().last().map_or(0, |l| l.chars().count()) + 1;
+                out.push(Error::at(line, col, err.to_string()));
+            } else {
+                out.push(Error::new(err.span(), err.to_string()));
+            }
         }
         out
     })?;

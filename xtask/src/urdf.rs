@@ -217,6 +217,67 @@ fn xml_too_deep(text: &str) -> Option<(usize, usize)> {
     None
 }
 
+/// The first element of the URDF's serial-chain vocabulary that lacks an
+/// attribute urdf-rs requires (its own message carries no location), or a
+/// file that ends before `</robot>`.
+fn missing_attribute(text: &str) -> Option<(usize, usize, String)> {
+    const REQUIRED: &[(&str, &[&str])] = &[
+        ("robot", &["name"]),
+        ("link", &["name"]),
+        ("joint", &["name", "type"]),
+        ("parent", &["link"]),
+        ("child", &["link"]),
+        ("mass", &["value"]),
+        ("inertia", &["ixx", "ixy", "ixz", "iyy", "iyz", "izz"]),
+    ];
+    let pos = |at: usize| {
+        let before = &text[..at];
+        let line = before.matches('\n').count() + 1;
+        let col = at - before.rfind('\n').map_or(0, |k| k + 1) + 1;
+        (line, col)
+    };
+    let mut from = 0;
+    let mut in_transmission = false;
+    while let Some(off) = text[from..].find('<') {
+        let at = from + off;
+        let rest = &text[at + 1..];
+        if rest.starts_with("!--") {
+            from = at + rest.find("-->").map_or(rest.len(), |k| k + 3);
+            continue;
+        }
+        let end = rest.find('>').map_or(rest.len(), |k| k);
+        let tag = &rest[..end];
+        let name: String = tag
+            .chars()
+            .take_while(|c| c.is_alphanumeric() || *c == '_')
+            .collect();
+        if tag.starts_with("/transmission") {
+            in_transmission = false;
+        } else if name == "transmission" {
+            in_transmission = true;
+        }
+        if !in_transmission {
+            if let Some((_, attrs)) = REQUIRED.iter().find(|(t, _)| *t == name) {
+                for a in attrs.iter() {
+                    let present = tag
+                        .split(|c: char| c.is_whitespace())
+                        .any(|w| w.starts_with(&format!("{a}=")));
+                    if !present {
+                        let (l, c) = pos(at);
+                        return Some((l, c, format!("<{name}> lacks the attribute `{a}`")));
+                    }
+                }
+            }
+        }
+        from = at + 1;
+    }
+    if text.contains("<robot") && !text.contains("</robot>") && !text.trim_end().ends_with("/>") {
+        let (l, c) = pos(text.len());
+        return Some((l, c, "the file ends before `</robot>` (truncated?)".into()));
+    }
+    None
+}
+
 /// Whether a URDF name can appear in the arm file (in comments and docs)
 /// as it is: letters, digits and `_ - . / :` only, at most 128 characters.
 fn safe_name(n: &str) -> bool {
@@ -516,6 +577,9 @@ pub fn import_with(
             "{file}:{l}:{c}: XML elements nested deeper than {MAX_XML_DEPTH} levels"
         )));
     }
+    if let Some((l, c, msg)) = missing_attribute(&text) {
+        return Err(TaskError::BadInput(format!("{file}:{l}:{c}: {msg}")));
+    }
     let robot = urdf_rs::read_from_string(&text).map_err(|e| {
         let msg = e.to_string();
         // The XML parsers say "Line: L, Column: C" (0- or 1-based by parser); point there.
@@ -535,7 +599,11 @@ pub fn import_with(
     })?;
     if robot.links.is_empty() {
         return Err(TaskError::BadInput(format!(
-            "{file}:1:1: the URDF has no links"
+            "{file}:{}: the URDF has no links",
+            {
+                let (l, c) = locate(&text, "<robot");
+                format!("{l}:{c}")
+            }
         )));
     }
     for j in &robot.joints {
@@ -589,10 +657,14 @@ pub fn import_with(
     let root = match roots.as_slice() {
         [r] => *r,
         _ => {
+            // point at the second root: the first link that nothing attaches
+            let (l, c) = roots
+                .get(1)
+                .map_or((1, 1), |r| locate(&text, &format!("name=\"{r}\"")));
             return Err(TaskError::BadInput(format!(
-                "{file}:1:1: the links do not form one tree (roots: {})",
+                "{file}:{l}:{c}: the links do not form one tree (roots: {}); attach every link but one by a joint",
                 roots.join(", ")
-            )))
+            )));
         }
     };
     // Whether a link's subtree (with the joint into it) holds a moving joint.
@@ -606,7 +678,7 @@ pub fn import_with(
         Some(t) => {
             if !link_names.contains(t) {
                 return Err(TaskError::BadInput(format!(
-                    "{file}:1:1: --tip `{t}` is not a link of this URDF"
+                    "import-urdf: --tip `{t}` is not a link of {file}"
                 )));
             }
             t.to_string()
@@ -658,8 +730,9 @@ pub fn import_with(
         .filter(|j| is_moving(&j.joint_type))
         .collect();
     if moving.is_empty() {
+        let (l, c) = locate(&text, &format!("name=\"{tip}\""));
         return Err(TaskError::BadInput(format!(
-            "{file}:1:1: no moving joint between the root `{root}` and the tip `{tip}`"
+            "{file}:{l}:{c}: no moving joint between the root `{root}` and the tip `{tip}`"
         )));
     }
     let links_by_name: HashMap<&str, &urdf_rs::Link> =
