@@ -256,6 +256,26 @@ fn missing_attribute(text: &str) -> Option<(usize, usize, String)> {
         } else if name == "transmission" {
             in_transmission = true;
         }
+        for key in ["xyz", "rpy"] {
+            let pat = format!(" {key}=");
+            if let Some(k) = tag.find(&pat) {
+                let v = &tag[k + pat.len()..];
+                let q = v.chars().next().unwrap_or('"');
+                let inner = v
+                    .get(q.len_utf8()..)
+                    .and_then(|r| r.split(q).next())
+                    .unwrap_or("");
+                let count = inner.split_whitespace().count();
+                if count != 3 {
+                    let (l, c) = pos(at);
+                    return Some((
+                        l,
+                        c,
+                        format!("<{name}> attribute `{key}` needs 3 numbers, found {count}"),
+                    ));
+                }
+            }
+        }
         if !in_transmission {
             if let Some((_, attrs)) = REQUIRED.iter().find(|(t, _)| *t == name) {
                 for a in attrs.iter() {
@@ -595,7 +615,10 @@ pub fn import_with(
             num("Line:").unwrap_or(1).max(1),
             num("Column:").unwrap_or(1).max(1),
         );
-        TaskError::BadInput(format!("{file}:{l}:{c}: malformed URDF: {msg}"))
+        TaskError::BadInput(format!(
+            "{file}:{l}:{c}: malformed URDF: {}",
+            msg.replace(['\n', '\r'], " ")
+        ))
     })?;
     if robot.links.is_empty() {
         return Err(TaskError::BadInput(format!(
@@ -625,6 +648,7 @@ pub fn import_with(
             ));
         }
     }
+    check_structure(&robot, &file, &text)?;
     let link_names: BTreeSet<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
     for j in &robot.joints {
         for l in [&j.parent.link, &j.child.link] {
@@ -633,12 +657,11 @@ pub fn import_with(
                     &file,
                     &text,
                     &format!("name=\"{}\"", j.name),
-                    format!("joint `{}` refers to the unknown link `{l}`", j.name),
+                    format!("joint `{}` refers to the unknown link {l:?}", j.name),
                 ));
             }
         }
     }
-    check_structure(&robot, &file, &text)?;
     let by_child: HashMap<&str, &urdf_rs::Joint> = robot
         .joints
         .iter()
@@ -923,7 +946,35 @@ pub fn import_with(
     // q = 0 for the position weight 100 (double-integrator LQR:
     // ω⁴ = q / (r Mᵢᵢ²)), so light wrist links get small gains instead of
     // a stiff loop.
-    let r = bandwidth_r(&out)?;
+    // The chain can be physically invalid as a whole though every element
+    // passed (a body with no inertia about its joint's axis makes M
+    // singular): report that at the URDF, naming the joint where it shows.
+    let r = bandwidth_r(&out).map_err(|e| {
+        let msg = e.to_string();
+        let why = msg
+            .split_once(": ")
+            .map_or(msg.as_str(), |(_, rest)| rest)
+            .split_once(": ")
+            .map_or(msg.as_str(), |(_, rest)| rest)
+            .to_string();
+        let pivot = why
+            .split("pivot ")
+            .nth(1)
+            .and_then(|r| r.split_whitespace().next())
+            .and_then(|k| k.parse::<usize>().ok())
+            .filter(|&k| k >= 1 && k <= moving.len());
+        let (l, c, joint) = match pivot {
+            Some(k) => {
+                let (l, c) = locate(&text, &format!("name=\"{}\"", moving[k - 1].name));
+                (l, c, format!(" (it shows at joint `{}`: its body may have no mass or inertia that the joint moves)", moving[k - 1].name))
+            }
+            None => {
+                let (l, c) = locate(&text, "<robot");
+                (l, c, String::new())
+            }
+        };
+        TaskError::BadInput(format!("{file}:{l}:{c}: the chain of this URDF is not a valid arm: {why}{joint}"))
+    })?;
     let r_text: Vec<String> = r.iter().map(|v| format!("{v:e}")).collect();
     let placeholder = format!("    r_weight: [{}],\n", r_placeholder.join(", "));
     let replaced = format!(
