@@ -180,41 +180,71 @@ fn bad(file: &str, text: &str, needle: &str, msg: String) -> TaskError {
 /// recurses per level.
 const MAX_XML_DEPTH: usize = 64;
 
-/// The location of the first element nested deeper than [`MAX_XML_DEPTH`].
-fn xml_too_deep(text: &str) -> Option<(usize, usize)> {
-    let b = text.as_bytes();
-    let mut depth = 0usize;
+/// The first nesting problem of the XML text, located: an element nested
+/// deeper than [`MAX_XML_DEPTH`], a closing tag that does not match the open
+/// element, or an element never closed (the XML parser says these without a
+/// position).
+fn xml_structure_error(text: &str) -> Option<(usize, usize, String)> {
+    let pos = |at: usize| {
+        let before = &text[..at];
+        let line = before.matches('\n').count() + 1;
+        let col = at - before.rfind('\n').map_or(0, |k| k + 1) + 1;
+        (line, col)
+    };
+    let mut stack: Vec<(String, usize)> = Vec::new();
     let mut i = 0;
-    while i < b.len() {
-        if b[i] == b'<' {
-            let rest = &text[i..];
-            if rest.starts_with("<!--") {
-                i += rest.find("-->").map_or(rest.len(), |k| k + 3);
-                continue;
-            }
-            if rest.starts_with("<![CDATA[") {
-                i += rest.find("]]>").map_or(rest.len(), |k| k + 3);
-                continue;
-            }
-            let end = rest.find('>').map_or(rest.len(), |k| k + 1);
-            let tag = &rest[..end];
-            if tag.starts_with("</") {
-                depth = depth.saturating_sub(1);
-            } else if !(tag.starts_with("<?") || tag.starts_with("<!") || tag.ends_with("/>")) {
-                depth += 1;
-                if depth > MAX_XML_DEPTH {
-                    let before = &text[..i];
-                    let line = before.matches('\n').count() + 1;
-                    let col = i - before.rfind('\n').map_or(0, |k| k + 1) + 1;
-                    return Some((line, col));
+    while let Some(off) = text[i..].find('<') {
+        let at = i + off;
+        let rest = &text[at..];
+        if rest.starts_with("<!--") {
+            i = at + rest.find("-->").map_or(rest.len(), |k| k + 3);
+            continue;
+        }
+        if rest.starts_with("<![CDATA[") {
+            i = at + rest.find("]]>").map_or(rest.len(), |k| k + 3);
+            continue;
+        }
+        let end = rest.find('>').map_or(rest.len(), |k| k + 1);
+        let tag = &rest[..end];
+        let name: String = tag
+            .trim_start_matches(['<', '/'])
+            .chars()
+            .take_while(|c| !c.is_whitespace() && *c != '>' && *c != '/')
+            .collect();
+        if tag.starts_with("</") {
+            match stack.pop() {
+                Some((open, _)) if open == name => {}
+                Some((open, o)) => {
+                    let (l, c) = pos(at);
+                    let (ol, oc) = pos(o);
+                    return Some((l, c, format!("`</{name}>` closes `<{open}>` (opened at {ol}:{oc}); the elements are not properly nested")));
+                }
+                None => {
+                    let (l, c) = pos(at);
+                    return Some((l, c, format!("`</{name}>` closes no open element")));
                 }
             }
-            i += end;
-        } else {
-            i += 1;
+        } else if !(tag.starts_with("<?") || tag.starts_with("<!") || tag.ends_with("/>")) {
+            stack.push((name, at));
+            if stack.len() > MAX_XML_DEPTH {
+                let (l, c) = pos(at);
+                return Some((
+                    l,
+                    c,
+                    format!("XML elements nested deeper than {MAX_XML_DEPTH} levels"),
+                ));
+            }
         }
+        i = at + end.max(1);
     }
-    None
+    stack.pop().map(|(open, o)| {
+        let (l, c) = pos(o);
+        (
+            l,
+            c,
+            format!("`<{open}>` is never closed (is the file truncated?)"),
+        )
+    })
 }
 
 /// The first element of the URDF's serial-chain vocabulary that lacks an
@@ -256,23 +286,59 @@ fn missing_attribute(text: &str) -> Option<(usize, usize, String)> {
         } else if name == "transmission" {
             in_transmission = true;
         }
-        for key in ["xyz", "rpy"] {
+        // numeric attributes: urdf-rs reports a bad number without a location
+        for key in [
+            "xyz", "rpy", "value", "ixx", "ixy", "ixz", "iyy", "iyz", "izz", "lower", "upper",
+            "effort", "velocity",
+        ] {
             let pat = format!(" {key}=");
-            if let Some(k) = tag.find(&pat) {
-                let v = &tag[k + pat.len()..];
-                let q = v.chars().next().unwrap_or('"');
-                let inner = v
-                    .get(q.len_utf8()..)
-                    .and_then(|r| r.split(q).next())
-                    .unwrap_or("");
-                let count = inner.split_whitespace().count();
-                if count != 3 {
+            let Some(k) = tag.find(&pat) else { continue };
+            if key == "value" && name != "mass" {
+                continue;
+            }
+            let v = &tag[k + pat.len()..];
+            let q = v.chars().next().unwrap_or('"');
+            let inner = v
+                .get(q.len_utf8()..)
+                .and_then(|r| r.split(q).next())
+                .unwrap_or("");
+            let words: Vec<&str> = inner.split_whitespace().collect();
+            let want = if key == "xyz" || key == "rpy" { 3 } else { 1 };
+            let (l, c) = pos(at);
+            if words.len() != want {
+                return Some((
+                    l,
+                    c,
+                    format!(
+                        "<{name}> attribute `{key}` needs {want} number(s), found {}",
+                        words.len()
+                    ),
+                ));
+            }
+            if let Some(w) = words.iter().find(|w| w.parse::<f64>().is_err()) {
+                return Some((
+                    l,
+                    c,
+                    format!(
+                        "<{name}> attribute `{key}`: `{}` is not a number",
+                        w.escape_debug()
+                    ),
+                ));
+            }
+        }
+        let children: &[&str] = match name.as_str() {
+            "inertial" => &["mass", "inertia"],
+            "joint" if !in_transmission => &["parent", "child"],
+            _ => &[],
+        };
+        if !children.is_empty() && !tag.ends_with('/') {
+            let body = &rest[end..];
+            let close = format!("</{name}>");
+            let body = &body[..body.find(&close).unwrap_or(body.len())];
+            for child in children {
+                if !body.contains(&format!("<{child}")) {
                     let (l, c) = pos(at);
-                    return Some((
-                        l,
-                        c,
-                        format!("<{name}> attribute `{key}` needs 3 numbers, found {count}"),
-                    ));
+                    return Some((l, c, format!("<{name}> lacks its <{child}> element")));
                 }
             }
         }
@@ -290,6 +356,10 @@ fn missing_attribute(text: &str) -> Option<(usize, usize, String)> {
             }
         }
         from = at + 1;
+    }
+    if !text.contains("<robot") {
+        let (l, c) = pos(text.len());
+        return Some((l, c, "no <robot> element in the file".into()));
     }
     if text.contains("<robot") && !text.contains("</robot>") && !text.trim_end().ends_with("/>") {
         let (l, c) = pos(text.len());
@@ -592,10 +662,8 @@ pub fn import_with(
             )));
         }
     };
-    if let Some((l, c)) = xml_too_deep(&text) {
-        return Err(TaskError::BadInput(format!(
-            "{file}:{l}:{c}: XML elements nested deeper than {MAX_XML_DEPTH} levels"
-        )));
+    if let Some((l, c, msg)) = xml_structure_error(&text) {
+        return Err(TaskError::BadInput(format!("{file}:{l}:{c}: {msg}")));
     }
     if let Some((l, c, msg)) = missing_attribute(&text) {
         return Err(TaskError::BadInput(format!("{file}:{l}:{c}: {msg}")));
@@ -611,10 +679,21 @@ pub fn import_with(
                 .parse()
                 .ok()
         };
-        let (l, c) = (
+        // "Syntax: L:C ..." (xml parser) or "Line: L, Column: C"
+        let syntax = msg.find("Syntax: ").and_then(|k| {
+            let rest = &msg[k + 8..];
+            let mut it = rest
+                .split(|c: char| !c.is_ascii_digit())
+                .filter(|w| !w.is_empty());
+            Some((
+                it.next()?.parse::<usize>().ok()?,
+                it.next()?.parse::<usize>().ok()?,
+            ))
+        });
+        let (l, c) = syntax.unwrap_or((
             num("Line:").unwrap_or(1).max(1),
             num("Column:").unwrap_or(1).max(1),
-        );
+        ));
         TaskError::BadInput(format!(
             "{file}:{l}:{c}: malformed URDF: {}",
             msg.replace(['\n', '\r'], " ")
