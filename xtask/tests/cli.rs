@@ -220,7 +220,7 @@ fn import_urdf_rejects_bad_files_and_writes_nothing() {
             6,
             "the body moved by joint `j2` (link `l2`) has no mass",
         ),
-        ("malformed.urdf", 10, "malformed URDF"),
+        ("malformed.urdf", 10, "the elements are not properly nested"),
         (
             "cycle.urdf",
             11,
