@@ -496,3 +496,51 @@ fn snap_tolerance_is_an_option_with_its_error_reported() {
         .unwrap();
     assert_eq!(bad.status.code(), Some(2));
 }
+
+/// Names reach the arm file's comments and docs: every payload that could
+/// end a comment, a string or an item is refused at the joint's line.
+#[test]
+fn urdf_names_with_code_payloads_are_refused() {
+    let dir = scratch("payloads");
+    std::fs::create_dir_all(&dir).unwrap();
+    let base = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/urdf/two_parents.urdf"),
+    )
+    .unwrap()
+    .replace(
+        "  <joint name=\"j3\" type=\"fixed\"><parent link=\"l2\"/><child link=\"l1\"/></joint>\n",
+        "",
+    );
+    for (k, payload) in [
+        "j2 */ pub fn evil() {} /*",
+        "j2}",
+        "j2&quot;",
+        "#[no_mangle]",
+        "j2&#10;fn x(){}",
+        "j2&#x202e;",
+    ]
+    .iter()
+    .enumerate()
+    {
+        let urdf = dir.join(format!("p{k}.urdf"));
+        std::fs::write(
+            &urdf,
+            base.replace("name=\"j2\"", &format!("name=\"{payload}\"")),
+        )
+        .unwrap();
+        let out = dir.join(format!("p{k}.rs"));
+        let res = xtask()
+            .args(["import-urdf"])
+            .arg(&urdf)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&res.stderr);
+        assert_eq!(res.status.code(), Some(2), "{payload}: {err}");
+        assert!(err.contains(":8:3: joint name"), "{payload}: {err}");
+        assert!(err.contains("names may hold only"), "{payload}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{payload}: {err}");
+        assert!(!out.exists());
+    }
+}
