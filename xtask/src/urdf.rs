@@ -247,6 +247,53 @@ fn xml_structure_error(text: &str) -> Option<(usize, usize, String)> {
     })
 }
 
+/// Where a parse error without a position lies: the first top-level element
+/// of `<robot>` that fails to parse on its own (urdf-rs does not check
+/// references between elements, so each parses alone when it is well formed).
+fn failing_element(text: &str) -> Option<(usize, usize)> {
+    let body_start = text.find("<robot")?;
+    let open_end = body_start + text[body_start..].find('>')? + 1;
+    let mut i = open_end;
+    let mut depth = 0usize;
+    let mut start = None;
+    while let Some(off) = text[i..].find('<') {
+        let at = i + off;
+        let rest = &text[at..];
+        if rest.starts_with("<!--") {
+            i = at + rest.find("-->").map_or(rest.len(), |k| k + 3);
+            continue;
+        }
+        let end = rest.find('>').map_or(rest.len(), |k| k + 1);
+        let tag = &rest[..end];
+        if tag.starts_with("</") {
+            if depth == 0 {
+                break; // </robot>
+            }
+            depth -= 1;
+        } else if !(tag.starts_with("<?") || tag.starts_with("<!")) {
+            if depth == 0 {
+                start = Some(at);
+            }
+            if !tag.ends_with("/>") {
+                depth += 1;
+            }
+        }
+        i = at + end.max(1);
+        if depth == 0 {
+            if let Some(st) = start.take() {
+                let doc = format!("<robot name=\"probe\">{}</robot>", &text[st..i]);
+                if urdf_rs::read_from_string(&doc).is_err() {
+                    let before = &text[..st];
+                    let line = before.matches('\n').count() + 1;
+                    let col = st - before.rfind('\n').map_or(0, |k| k + 1) + 1;
+                    return Some((line, col));
+                }
+            }
+        }
+    }
+    None
+}
+
 /// The first element of the URDF's serial-chain vocabulary that lacks an
 /// attribute urdf-rs requires (its own message carries no location), or a
 /// file that ends before `</robot>`.
@@ -690,10 +737,10 @@ pub fn import_with(
                 it.next()?.parse::<usize>().ok()?,
             ))
         });
-        let (l, c) = syntax.unwrap_or((
-            num("Line:").unwrap_or(1).max(1),
-            num("Column:").unwrap_or(1).max(1),
-        ));
+        let (l, c) = syntax
+            .or_else(|| Some((num("Line:")?.max(1), num("Column:")?.max(1))))
+            .or_else(|| failing_element(&text))
+            .unwrap_or((1, 1));
         TaskError::BadInput(format!(
             "{file}:{l}:{c}: malformed URDF: {}",
             msg.replace(['\n', '\r'], " ")
