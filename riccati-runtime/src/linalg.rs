@@ -358,12 +358,14 @@ pub(crate) fn unpack<const K: usize, const P: usize>(s: &[f64; P]) -> Mat<K, K> 
     out
 }
 
-/// Solves Lᵀ X + X L = −W for the symmetric X (W symmetric) as a dense
-/// linear system in the P = K(K+1)/2 packed unknowns. `None` when the
-/// operator is singular (L has eigenvalues λᵢ + λⱼ = 0).
-pub(crate) fn lyapunov<const K: usize, const P: usize>(
-    l: &Mat<K, K>,
+/// The symmetric X of a linear matrix equation, as a dense system in the
+/// P = K(K+1)/2 packed unknowns: `fill(i, j, row)` writes the coefficients
+/// of equation (i, j), i ≤ j, whose right-hand side is `rhs_sign`·W_ij.
+/// `None` when the system is singular or the solution not finite.
+fn packed_solve<const K: usize, const P: usize>(
     w: &Mat<K, K>,
+    rhs_sign: f64,
+    mut fill: impl FnMut(usize, usize, &mut [f64; P]),
 ) -> Option<Mat<K, K>> {
     let mut sys = zeros::<P, P>();
     let mut rhs = [0.0; P];
@@ -373,19 +375,31 @@ pub(crate) fn lyapunov<const K: usize, const P: usize>(
             if row >= P {
                 return None;
             }
-            count(2 * K);
-            for k in 0..K {
-                // (Lᵀ X)_ij = Σ_k L_ki X_kj, (X L)_ij = Σ_k X_ik L_kj
-                sys[row][packed_index(K, k, j)] += l[k][i];
-                sys[row][packed_index(K, i, k)] += l[k][j];
-            }
-            rhs[row] = -w[i][j];
+            fill(i, j, &mut sys[row]);
+            rhs[row] = rhs_sign * w[i][j];
             row += 1;
         }
     }
     let x = Lu::new(sys)?.solve_vec(&rhs);
     let out = unpack::<K, P>(&x);
     all_finite(&out).then_some(out)
+}
+
+/// Solves Lᵀ X + X L = −W for the symmetric X (W symmetric) in the packed
+/// unknowns. `None` when the operator is singular (λᵢ + λⱼ = 0 for
+/// eigenvalues of L).
+pub(crate) fn lyapunov<const K: usize, const P: usize>(
+    l: &Mat<K, K>,
+    w: &Mat<K, K>,
+) -> Option<Mat<K, K>> {
+    packed_solve::<K, P>(w, -1.0, |i, j, row| {
+        count(2 * K);
+        for k in 0..K {
+            // (Lᵀ X)_ij = Σ_k L_ki X_kj, (X L)_ij = Σ_k X_ik L_kj
+            row[packed_index(K, k, j)] += l[k][i];
+            row[packed_index(K, i, k)] += l[k][j];
+        }
+    })
 }
 
 /// Solves Lᵀ X + X L = −W for a Hurwitz L by the Cayley transform and the
@@ -450,45 +464,31 @@ pub(crate) fn stein_smith<const K: usize>(
 }
 
 /// Solves X − Lᵀ X L = W (the Stein, or discrete Lyapunov, equation) for
-/// the symmetric X as a dense system in the P packed unknowns. `None` when
-/// it is singular (L has eigenvalues with λᵢλⱼ = 1).
+/// the symmetric X in the packed unknowns. `None` when it is singular
+/// (λᵢλⱼ = 1 for eigenvalues of L).
 pub(crate) fn stein<const K: usize, const P: usize>(
     l: &Mat<K, K>,
     w: &Mat<K, K>,
 ) -> Option<Mat<K, K>> {
-    let mut sys = zeros::<P, P>();
-    let mut rhs = [0.0; P];
-    let mut row = 0;
-    for i in 0..K {
-        for j in i..K {
-            if row >= P {
-                return None;
+    packed_solve::<K, P>(w, 1.0, |i, j, row| {
+        row[packed_index(K, i, j)] += 1.0;
+        count(3 * K * K);
+        // (Lᵀ X L)_ij = Σ_kl L_ki X_kl L_lj, X_kl = X_lk packed once
+        for k in 0..K {
+            let (lki, lkj) = (l[k][i], l[k][j]);
+            if lki == 0.0 && lkj == 0.0 {
+                continue;
             }
-            sys[row][row] += 1.0;
-            count(3 * K * K);
-            // (Lᵀ X L)_ij = Σ_kl L_ki X_kl L_lj, X_kl = X_lk packed once
-            for k in 0..K {
-                let lki = l[k][i];
-                let lkj = l[k][j];
-                if lki == 0.0 && lkj == 0.0 {
-                    continue;
-                }
-                for m in k..K {
-                    let c = if m == k {
-                        lki * lkj
-                    } else {
-                        lki * l[m][j] + l[m][i] * lkj
-                    };
-                    sys[row][packed_index(K, k, m)] -= c;
-                }
+            for m in k..K {
+                let c = if m == k {
+                    lki * lkj
+                } else {
+                    lki * l[m][j] + l[m][i] * lkj
+                };
+                row[packed_index(K, k, m)] -= c;
             }
-            rhs[row] = w[i][j];
-            row += 1;
         }
-    }
-    let x = Lu::new(sys)?.solve_vec(&rhs);
-    let out = unpack::<K, P>(&x);
-    all_finite(&out).then_some(out)
+    })
 }
 
 #[cfg(test)]

@@ -466,24 +466,39 @@ fn check_structure(robot: &urdf_rs::Robot, file: &str, text: &str) -> Result<(),
             ),
         ));
     }
-    let mut links: HashMap<&str, usize> = HashMap::new();
+    // names: safe to print into the arm file, and unique
+    let names = |kind: &str, names: Vec<&str>, tag: &dyn Fn(usize) -> (usize, usize)| {
+        let mut seen: HashMap<&str, usize> = HashMap::new();
+        for (k, n) in names.into_iter().enumerate() {
+            if !safe_name(n) {
+                return Err(at(
+                    tag(k),
+                    format!(
+                        "{kind} name {n:?}: names may hold only letters, digits and `_ - . / :`"
+                    ),
+                ));
+            }
+            if let Some(first) = seen.insert(n, k) {
+                let (l1, _) = tag(first);
+                return Err(at(
+                    tag(k),
+                    format!("{kind} `{n}` is declared twice (also on line {l1})"),
+                ));
+            }
+        }
+        Ok(())
+    };
+    names(
+        "link",
+        robot.links.iter().map(|l| l.name.as_str()).collect(),
+        &link_tag,
+    )?;
+    names(
+        "joint",
+        robot.joints.iter().map(|j| j.name.as_str()).collect(),
+        &joint_tag,
+    )?;
     for (k, l) in robot.links.iter().enumerate() {
-        if !safe_name(&l.name) {
-            return Err(at(
-                link_tag(k),
-                format!(
-                    "link name {:?}: names may hold only letters, digits and `_ - . / :`",
-                    l.name
-                ),
-            ));
-        }
-        if let Some(first) = links.insert(l.name.as_str(), k) {
-            let (l1, _) = link_tag(first);
-            return Err(at(
-                link_tag(k),
-                format!("link `{}` is declared twice (also on line {l1})", l.name),
-            ));
-        }
         let i = &l.inertial;
         let nums = [
             i.mass.value,
@@ -515,25 +530,8 @@ fn check_structure(robot: &urdf_rs::Robot, file: &str, text: &str) -> Result<(),
             return Err(at(link_tag(k), format!("link `{}`: {why}", l.name)));
         }
     }
-    let mut joints: HashMap<&str, usize> = HashMap::new();
     let mut parent_of: HashMap<&str, usize> = HashMap::new();
     for (k, j) in robot.joints.iter().enumerate() {
-        if !safe_name(&j.name) {
-            return Err(at(
-                joint_tag(k),
-                format!(
-                    "joint name {:?}: names may hold only letters, digits and `_ - . / :`",
-                    j.name
-                ),
-            ));
-        }
-        if let Some(first) = joints.insert(j.name.as_str(), k) {
-            let (l1, _) = joint_tag(first);
-            return Err(at(
-                joint_tag(k),
-                format!("joint `{}` is declared twice (also on line {l1})", j.name),
-            ));
-        }
         let nums = j
             .origin
             .xyz
