@@ -91,10 +91,8 @@ pub fn find_arm_blocks(text: &str) -> Result<Vec<(TokenStream, Span)>, Errors> {
     if let Some(e) = delimiter_error(text) {
         return Err(Errors::one(e));
     }
+    // (delimiters are balanced here: the scan above found no error)
     let file = syn::parse_file(text).map_err(|e| {
-        if let Some(d) = delimiter_error(text) {
-            return Errors::one(d);
-        }
         let mut out = Errors::default();
         for err in e {
             let (start, end) = (err.span().start(), err.span().end());

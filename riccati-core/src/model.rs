@@ -240,6 +240,18 @@ fn reserved_reason(name: &str) -> Option<String> {
     None
 }
 
+/// An evaluation environment with the parameters `p` at `values` and every
+/// other symbol NaN (so a value that depends on anything else is NaN).
+fn defaults_env(ctx: &Ctx, p: &[Id], values: &[f64]) -> Vec<f64> {
+    let mut env = vec![f64::NAN; ctx.symbol_count()];
+    for (&id, &v) in p.iter().zip(values) {
+        if let Some(s) = ctx.as_sym(id) {
+            env[s.index()] = v;
+        }
+    }
+    env
+}
+
 /// Physical validity of every link at the parameter defaults: a positive
 /// mass (zero only with `allow_zero_mass: true`), an inertia tensor that is
 /// positive semi-definite with principal moments meeting the triangle
@@ -268,12 +280,7 @@ fn check_links(
             .map(|e| low.lower(e, Scope::Positions).ok())
             .collect::<Option<Vec<_>>>()?;
         let ctx = &*low.ctx;
-        let mut env = vec![f64::NAN; ctx.symbol_count()];
-        for (&id, &val) in p.iter().zip(values) {
-            if let Some(s) = ctx.as_sym(id) {
-                env[s.index()] = val;
-            }
-        }
+        let mut env = defaults_env(ctx, p, values);
         if pi.index() < env.len() {
             env[pi.index()] = std::f64::consts::PI;
         }
@@ -411,12 +418,7 @@ fn mass_not_positive(
     let n = q.len();
     let flat: Vec<Id> = mass.iter().flatten().copied().collect();
     let ev = Evaluator::new(ctx, &flat);
-    let mut env = vec![f64::NAN; ctx.symbol_count()];
-    for (&id, &v) in p.iter().zip(values) {
-        if let Some(s) = ctx.as_sym(id) {
-            env[s.index()] = v;
-        }
-    }
+    let mut env = defaults_env(ctx, p, values);
     let mut rng = Rng::new(0x005e_ed0f_3a55);
     let mut worst: Option<(f64, Vec<f64>, usize)> = None;
     for k in 0..MASS_CHECK_STATES {
@@ -965,18 +967,17 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
     let n = joints.len();
     // Sizes beyond which generation would run for minutes and emit tens of
     // megabytes: refused with the stage and the way out, not started.
+    let nr = 2 * n * (2 * n + 1) / 2;
     if n > MAX_DOF {
         return Err(Errors::one(Error::new(
             def.joints.value.1,
             format!(
-                "{n} joints: at most {MAX_DOF} are supported (the Riccati equation of {n} joints has {} entries)",
-                2 * n * (2 * n + 1) / 2
+                "{n} joints: at most {MAX_DOF} are supported (the Riccati equation of {n} joints has {nr} entries)"
             ),
         )));
     }
     let jacobians = def.jacobians.as_ref().is_none_or(|f| f.value);
     if jacobians && n > MAX_DOF_WITH_JACOBIANS {
-        let nr = 2 * n * (2 * n + 1) / 2;
         let span = def
             .jacobians
             .as_ref()
@@ -1008,6 +1009,8 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
             Err(e) => errs.push(e),
         }
     }
+    // the parameter defaults, in the order of `p`, for the numerical checks
+    let defaults: Vec<f64> = param_values.iter().map(|(_, v)| *v).collect();
 
     let joint_unit = format!("one per joint of [{}]", joints.join(", "));
     let state_unit = format!(
@@ -1033,8 +1036,7 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
                 mass = d.mass;
                 potential = Some(d.potential);
                 source.kinematics = Some(kinematics_source(&kin.value));
-                let values: Vec<f64> = param_values.iter().map(|(_, v)| *v).collect();
-                for e in check_links(&mut low, &kin.value, &p, &values, pi_sym) {
+                for e in check_links(&mut low, &kin.value, &p, &defaults, pi_sym) {
                     errs.push(e);
                 }
             }
@@ -1091,14 +1093,13 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
     // sample of joint states (a singular or indefinite M would be inverted
     // by the generated code as if it were not).
     if errs.is_empty() && mass.len() == n && mass.iter().all(|r| r.len() == n) {
-        let values: Vec<f64> = param_values.iter().map(|(_, v)| *v).collect();
         let span = def
             .mass
             .as_ref()
             .map(|f| f.key.span())
             .or_else(|| def.kinematics.as_ref().map(|f| f.key.span()))
             .unwrap_or(def.span);
-        if let Some(e) = mass_not_positive(low.ctx, &mass, &q, &p, &values, &joints, span) {
+        if let Some(e) = mass_not_positive(low.ctx, &mass, &q, &p, &defaults, &joints, span) {
             errs.push(e);
         }
     }
@@ -1245,7 +1246,7 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         potential,
         coriolis_derived,
         source,
-        jacobians: def.jacobians.as_ref().is_none_or(|f| f.value),
+        jacobians,
         split_above: def.split_above.as_ref().map_or(SPLIT_ABOVE, |f| f.value),
         libm: def.math.as_ref().is_some_and(|f| f.value),
         span: def.name.value.span(),

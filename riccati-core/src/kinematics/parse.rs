@@ -346,19 +346,20 @@ fn parse_link(
     let com = value("com", &mut errs);
     let inertia = value("inertia", &mut errs);
     let key_span = |k: &str| take(&rec, k).map(|(id, ..)| id.span());
-    let mut flag = |k: &str| match take(&rec, k) {
-        Some((id, v, s)) => match v.as_slice() {
-            [TokenTree::Ident(b)] if b == "true" => Some(id.span()),
-            [TokenTree::Ident(b)] if b == "false" => None,
-            _ => {
-                errs.push(Error::new(
-                    s,
-                    format!("expected `true` or `false` after `{k}:`"),
-                ));
+    let mut flag = |k: &str| {
+        let (id, v, s) = take(&rec, k)?;
+        match keyword(
+            &v,
+            &["true", "false"],
+            &format!("`true` or `false` after `{k}:`"),
+            s,
+        ) {
+            Ok((b, _)) => (b == "true").then(|| id.span()),
+            Err(e) => {
+                errs.push(e);
                 None
             }
-        },
-        None => None,
+        }
     };
     let allow_zero_mass = flag("allow_zero_mass");
     let allow_inconsistent_inertia = flag("allow_inconsistent_inertia");
