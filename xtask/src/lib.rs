@@ -92,17 +92,10 @@ impl Generated {
     }
 }
 
-/// Writes `text` to `path` atomically (temporary file in the same directory, then rename).
+/// Writes `text` to `path` atomically (a temporary file in the same
+/// directory, see [`stage`], then a rename).
 pub fn write_atomic(path: &Path, text: &str) -> Result<(), TaskError> {
-    let dir = path.parent().unwrap_or(Path::new("."));
-    fs::create_dir_all(dir).map_err(|e| TaskError::Other(format!("{}: {e}", dir.display())))?;
-    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
-    // Unique per process *and* call: threads of one process (parallel tests)
-    // writing the same file must not share a temporary file.
-    static SEQ: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-    let seq = SEQ.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let tmp = dir.join(format!(".{name}.tmp{}.{seq}", std::process::id()));
-    fs::write(&tmp, text).map_err(|e| TaskError::Other(format!("{}: {e}", tmp.display())))?;
+    let tmp = stage(path, text).map_err(TaskError::Other)?;
     fs::rename(&tmp, path).map_err(|e| {
         let _ = fs::remove_file(&tmp);
         TaskError::Other(format!("{}: {e}", path.display()))
@@ -146,14 +139,20 @@ pub fn generate_source_with(
         .collect())
 }
 
+/// 1-based line and column (in bytes) just after `prefix`: where the byte
+/// that follows it stands.
+pub(crate) fn line_col_after(prefix: &[u8]) -> (usize, usize) {
+    let line = prefix.iter().filter(|&&b| b == b'\n').count() + 1;
+    let col = prefix.iter().rev().take_while(|&&b| b != b'\n').count() + 1;
+    (line, col)
+}
+
 /// A model file as text: a file that is not UTF-8 is bad input, located at
 /// its first invalid byte.
 pub fn read_text(path: &Path, label: &str) -> Result<String, TaskError> {
     let bytes = fs::read(path).map_err(|e| TaskError::Other(format!("{}: {e}", path.display())))?;
     String::from_utf8(bytes).map_err(|e| {
-        let ok = &e.as_bytes()[..e.utf8_error().valid_up_to()];
-        let line = ok.iter().filter(|&&b| b == b'\n').count() + 1;
-        let col = ok.iter().rev().take_while(|&&b| b != b'\n').count() + 1;
+        let (line, col) = line_col_after(&e.as_bytes()[..e.utf8_error().valid_up_to()]);
         TaskError::BadInput(format!(
             "{label}:{line}:{col}: the file is not UTF-8 text (invalid byte 0x{:02x}); save it as UTF-8",
             e.as_bytes()[e.utf8_error().valid_up_to()]
@@ -213,14 +212,17 @@ pub fn commit(all: &[Generated], check: bool) -> Result<(), TaskError> {
     Ok(())
 }
 
-/// Writes `text` to a fresh temporary file beside `path` and returns its path.
+/// Writes `text` to a fresh temporary file beside `path` (creating the
+/// directory) and returns its path. The name is unique per process *and*
+/// call: threads of one process (parallel tests) writing the same file must
+/// not share a temporary file.
 fn stage(path: &Path, text: &str) -> Result<PathBuf, String> {
     let dir = path.parent().unwrap_or(Path::new("."));
     fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
     static SEQ: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let seq = SEQ.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let tmp = dir.join(format!(".{name}.stage{}.{seq}", std::process::id()));
+    let tmp = dir.join(format!(".{name}.tmp{}.{seq}", std::process::id()));
     fs::write(&tmp, text).map_err(|e| {
         let _ = fs::remove_file(&tmp);
         format!("{}: {e}", tmp.display())

@@ -160,15 +160,33 @@ impl Body {
 
 /// 1-based line and column of the first occurrence of `needle` in `text`.
 fn locate(text: &str, needle: &str) -> (usize, usize) {
-    match text.find(needle) {
-        Some(off) => {
-            let before = &text[..off];
-            let line = before.matches('\n').count() + 1;
-            let col = off - before.rfind('\n').map_or(0, |k| k + 1) + 1;
-            (line, col)
+    text.find(needle).map_or((1, 1), |off| line_col(text, off))
+}
+
+/// 1-based line and column (in bytes) of byte offset `off` of `text`.
+fn line_col(text: &str, off: usize) -> (usize, usize) {
+    crate::line_col_after(&text.as_bytes()[..off])
+}
+
+/// The tags `<…>` of an XML text from byte `from` on, each with its offset
+/// (the last one runs to the end of the text when its `>` is missing);
+/// comments and CDATA sections are skipped.
+fn xml_tags(text: &str, from: usize) -> impl Iterator<Item = (usize, &str)> + '_ {
+    let mut i = from;
+    std::iter::from_fn(move || loop {
+        let at = i + text.get(i..)?.find('<')?;
+        let rest = &text[at..];
+        if let Some((_, close)) = [("<!--", "-->"), ("<![CDATA[", "]]>")]
+            .into_iter()
+            .find(|(open, _)| rest.starts_with(open))
+        {
+            i = at + rest.find(close).map_or(rest.len(), |k| k + close.len());
+            continue;
         }
-        None => (1, 1),
-    }
+        let end = rest.find('>').map_or(rest.len(), |k| k + 1);
+        i = at + end;
+        return Some((at, &rest[..end]));
+    })
 }
 
 fn bad(file: &str, text: &str, needle: &str, msg: String) -> TaskError {
@@ -185,27 +203,9 @@ const MAX_XML_DEPTH: usize = 64;
 /// element, or an element never closed (the XML parser says these without a
 /// position).
 fn xml_structure_error(text: &str) -> Option<(usize, usize, String)> {
-    let pos = |at: usize| {
-        let before = &text[..at];
-        let line = before.matches('\n').count() + 1;
-        let col = at - before.rfind('\n').map_or(0, |k| k + 1) + 1;
-        (line, col)
-    };
+    let pos = |at: usize| line_col(text, at);
     let mut stack: Vec<(String, usize)> = Vec::new();
-    let mut i = 0;
-    while let Some(off) = text[i..].find('<') {
-        let at = i + off;
-        let rest = &text[at..];
-        if rest.starts_with("<!--") {
-            i = at + rest.find("-->").map_or(rest.len(), |k| k + 3);
-            continue;
-        }
-        if rest.starts_with("<![CDATA[") {
-            i = at + rest.find("]]>").map_or(rest.len(), |k| k + 3);
-            continue;
-        }
-        let end = rest.find('>').map_or(rest.len(), |k| k + 1);
-        let tag = &rest[..end];
+    for (at, tag) in xml_tags(text, 0) {
         let name: String = tag
             .trim_start_matches(['<', '/'])
             .chars()
@@ -235,7 +235,6 @@ fn xml_structure_error(text: &str) -> Option<(usize, usize, String)> {
                 ));
             }
         }
-        i = at + end.max(1);
     }
     stack.pop().map(|(open, o)| {
         let (l, c) = pos(o);
@@ -253,18 +252,9 @@ fn xml_structure_error(text: &str) -> Option<(usize, usize, String)> {
 fn failing_element(text: &str) -> Option<(usize, usize)> {
     let body_start = text.find("<robot")?;
     let open_end = body_start + text[body_start..].find('>')? + 1;
-    let mut i = open_end;
     let mut depth = 0usize;
     let mut start = None;
-    while let Some(off) = text[i..].find('<') {
-        let at = i + off;
-        let rest = &text[at..];
-        if rest.starts_with("<!--") {
-            i = at + rest.find("-->").map_or(rest.len(), |k| k + 3);
-            continue;
-        }
-        let end = rest.find('>').map_or(rest.len(), |k| k + 1);
-        let tag = &rest[..end];
+    for (at, tag) in xml_tags(text, open_end) {
         if tag.starts_with("</") {
             if depth == 0 {
                 break; // </robot>
@@ -278,15 +268,14 @@ fn failing_element(text: &str) -> Option<(usize, usize)> {
                 depth += 1;
             }
         }
-        i = at + end.max(1);
         if depth == 0 {
             if let Some(st) = start.take() {
-                let doc = format!("<robot name=\"probe\">{}</robot>", &text[st..i]);
+                let doc = format!(
+                    "<robot name=\"probe\">{}</robot>",
+                    &text[st..at + tag.len()]
+                );
                 if urdf_rs::read_from_string(&doc).is_err() {
-                    let before = &text[..st];
-                    let line = before.matches('\n').count() + 1;
-                    let col = st - before.rfind('\n').map_or(0, |k| k + 1) + 1;
-                    return Some((line, col));
+                    return Some(line_col(text, st));
                 }
             }
         }
@@ -307,23 +296,12 @@ fn missing_attribute(text: &str) -> Option<(usize, usize, String)> {
         ("mass", &["value"]),
         ("inertia", &["ixx", "ixy", "ixz", "iyy", "iyz", "izz"]),
     ];
-    let pos = |at: usize| {
-        let before = &text[..at];
-        let line = before.matches('\n').count() + 1;
-        let col = at - before.rfind('\n').map_or(0, |k| k + 1) + 1;
-        (line, col)
-    };
-    let mut from = 0;
+    let pos = |at: usize| line_col(text, at);
     let mut in_transmission = false;
-    while let Some(off) = text[from..].find('<') {
-        let at = from + off;
-        let rest = &text[at + 1..];
-        if rest.starts_with("!--") {
-            from = at + rest.find("-->").map_or(rest.len(), |k| k + 3);
-            continue;
-        }
-        let end = rest.find('>').map_or(rest.len(), |k| k);
-        let tag = &rest[..end];
+    for (at, full) in xml_tags(text, 0) {
+        // the tag without its `<` and `>`
+        let tag = full.strip_prefix('<').unwrap_or(full);
+        let tag = tag.strip_suffix('>').unwrap_or(tag);
         let name: String = tag
             .chars()
             .take_while(|c| c.is_alphanumeric() || *c == '_')
@@ -379,7 +357,7 @@ fn missing_attribute(text: &str) -> Option<(usize, usize, String)> {
             _ => &[],
         };
         if !children.is_empty() && !tag.ends_with('/') {
-            let body = &rest[end..];
+            let body = &text[at + full.len()..];
             let close = format!("</{name}>");
             let body = &body[..body.find(&close).unwrap_or(body.len())];
             for child in children {
@@ -402,13 +380,12 @@ fn missing_attribute(text: &str) -> Option<(usize, usize, String)> {
                 }
             }
         }
-        from = at + 1;
     }
     if !text.contains("<robot") {
         let (l, c) = pos(text.len());
         return Some((l, c, "no <robot> element in the file".into()));
     }
-    if text.contains("<robot") && !text.contains("</robot>") && !text.trim_end().ends_with("/>") {
+    if !text.contains("</robot>") && !text.trim_end().ends_with("/>") {
         let (l, c) = pos(text.len());
         return Some((l, c, "the file ends before `</robot>` (truncated?)".into()));
     }
@@ -435,10 +412,7 @@ fn nth_tag(text: &str, tag: &str, k: usize, pred: impl Fn(&str) -> bool) -> (usi
         let end = rest.find('>').unwrap_or(rest.len());
         if rest.starts_with(|c: char| c.is_whitespace()) && pred(&rest[..end]) {
             if seen == k {
-                let before = &text[..at];
-                let line = before.matches('\n').count() + 1;
-                let col = at - before.rfind('\n').map_or(0, |p| p + 1) + 1;
-                return (line, col);
+                return line_col(text, at);
             }
             seen += 1;
         }
@@ -694,9 +668,7 @@ pub fn import_with(
         Ok(t) => t,
         Err(e) => {
             let b = e.as_bytes();
-            let ok = &b[..e.utf8_error().valid_up_to()];
-            let line = ok.iter().filter(|&&c| c == b'\n').count() + 1;
-            let col = ok.iter().rev().take_while(|&&c| c != b'\n').count() + 1;
+            let (line, col) = crate::line_col_after(&b[..e.utf8_error().valid_up_to()]);
             let hint = if b.starts_with(&[0xff, 0xfe]) || b.starts_with(&[0xfe, 0xff]) {
                 " (it looks like UTF-16)"
             } else {
