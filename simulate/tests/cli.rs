@@ -213,3 +213,34 @@ fn bad_arguments_exit_2_with_a_reason() {
         assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
     }
 }
+
+/// The fixed-rate tracker through the command line: a short sampled-data run
+/// of the Panda at 100 Hz writes its metrics and reports no divergence.
+#[test]
+fn a_sampled_tracker_run_completes() {
+    let out_dir = std::env::temp_dir().join(format!("simulate-cli-rate-{}", std::process::id()));
+    let out = Command::new(env!("CARGO_BIN_EXE_simulate"))
+        .args([
+            "--model",
+            "panda",
+            "--rate",
+            "100",
+            "--t-end",
+            "1",
+            "--feedforward",
+            "on",
+        ])
+        .arg("--out")
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("| tracker discrete @ 100 Hz |"), "{stdout}");
+    assert!(!stdout.contains("DIVERGED"), "{stdout}");
+    assert!(out_dir.join("metrics.json").exists());
+}
