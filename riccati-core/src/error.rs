@@ -86,6 +86,11 @@ impl Errors {
         }
     }
 
+    /// `Ok(value)` when empty, `Err(self)` otherwise.
+    pub fn or_ok<T>(self, value: T) -> Result<T, Errors> {
+        self.check().map(|()| value)
+    }
+
     /// The errors as `compile_error!` invocations at their spans.
     pub fn to_compile_errors(&self) -> TokenStream {
         let mut it = self.0.iter().map(|e| syn::Error::new(e.span, &e.message));

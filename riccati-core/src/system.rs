@@ -12,9 +12,10 @@
 //! two equivalent forms and the one with fewer operations is kept
 //! (`riccati_through_n`, `riccati_through_p`); so is each Jacobian.
 
-use crate::codegen;
 use crate::expr::{Ctx, Id};
 use crate::model::{Model, Weight};
+use crate::opt::cost::op_estimate;
+use crate::opt::Dynamics;
 
 /// Symbol names of run-time inputs (the codegen maps them to Rust expressions).
 pub mod names {
@@ -419,7 +420,7 @@ fn riccati_through_p(
 
 /// The set with the lower operation count (the first on a tie).
 fn cheaper(ctx: &Ctx, a: &[Id], b: &[Id]) -> Vec<Id> {
-    if codegen::op_estimate(ctx, a) <= codegen::op_estimate(ctx, b) {
+    if op_estimate(ctx, a) <= op_estimate(ctx, b) {
         a.to_vec()
     } else {
         b.to_vec()
@@ -428,7 +429,7 @@ fn cheaper(ctx: &Ctx, a: &[Id], b: &[Id]) -> Vec<Id> {
 
 impl System {
     /// Builds every equation of the controller in the model's arena.
-    pub fn build(model: &mut Model) -> System {
+    pub fn build(model: &mut Model, dy: &Dynamics) -> System {
         let n = model.dof();
         let ns = 2 * n;
         let ctx = &mut model.ctx;
@@ -450,7 +451,7 @@ impl System {
         let q_weight = weight_symbols(ctx, &model.q_weight, "q_weight");
         let r_weight = weight_symbols(ctx, &model.r_weight, "r_weight");
         let mut r_inv = spd_inverse(ctx, &r_weight);
-        let ldlt = Ldlt::new(ctx, &model.mass);
+        let ldlt = Ldlt::new(ctx, &dy.mass);
         let m_inv = ldlt.inverse(ctx);
         // With a dense M every entry of N_vv = M⁻¹R⁻¹M⁻¹ is a sum over k of
         // terms ·/r_k: share 1/r_k so that is one division per input, not
@@ -466,7 +467,7 @@ impl System {
         // M⁻¹C column by column through the factors.
         let minv_c_cols: Vec<Vec<Id>> = (0..n)
             .map(|j| {
-                let col: Vec<Id> = (0..n).map(|k| model.coriolis[k][j]).collect();
+                let col: Vec<Id> = (0..n).map(|k| dy.coriolis[k][j]).collect();
                 ldlt.solve(ctx, &col)
             })
             .collect();
@@ -484,10 +485,10 @@ impl System {
         }
 
         // ẋ = [q̇; M⁻¹(u − G − C q̇)]
-        let c_dq = matvec(ctx, &model.coriolis, &model.dq);
+        let c_dq = matvec(ctx, &dy.coriolis, &model.dq);
         let rhs: Vec<Id> = (0..n)
             .map(|i| {
-                let g = ctx.neg(model.gravity[i]);
+                let g = ctx.neg(dy.gravity[i]);
                 let c = ctx.neg(c_dq[i]);
                 ctx.add(&[u[i], g, c])
             })
@@ -496,7 +497,7 @@ impl System {
         let dynamics: Vec<Id> = model.dq.iter().copied().chain(ddq).collect();
 
         let riccati_by_n = riccati_through_n(ctx, &s, &a, &m_inv, &r_inv, &q_weight);
-        let riccati_by_p = riccati_through_p(ctx, &s, &ldlt, &model.coriolis, &r_inv, &q_weight);
+        let riccati_by_p = riccati_through_p(ctx, &s, &ldlt, &dy.coriolis, &r_inv, &q_weight);
         let riccati = cheaper(ctx, &riccati_by_p, &riccati_by_n);
 
         // u = G − R⁻¹ Bᵀ S (x − x_ref) = G − R⁻¹ M⁻¹ (S (x − x_ref))_v
@@ -504,7 +505,7 @@ impl System {
         let se_v: Vec<Id> = (0..n).map(|l| dot(ctx, &s[n + l], &e)).collect();
         let bse = ldlt.solve(ctx, &se_v);
         let rbse = matvec(ctx, &r_inv, &bse);
-        let control: Vec<Id> = (0..n).map(|k| ctx.sub(model.gravity[k], rbse[k])).collect();
+        let control: Vec<Id> = (0..n).map(|k| ctx.sub(dy.gravity[k], rbse[k])).collect();
 
         // Jacobians. A packed off-diagonal entry s_l stands for both S_ij and
         // S_ji, so ∂/∂s_l is the derivative of the packed map s ↦ Ṡ, which
@@ -523,9 +524,7 @@ impl System {
                 let by_p = jacobian(ctx, &riccati_by_p, vars);
                 let by_n = jacobian(ctx, &riccati_by_n, vars);
                 let flat = |m: &[Vec<Id>]| m.iter().flatten().copied().collect::<Vec<_>>();
-                if codegen::op_estimate(ctx, &flat(&by_p))
-                    <= codegen::op_estimate(ctx, &flat(&by_n))
-                {
+                if op_estimate(ctx, &flat(&by_p)) <= op_estimate(ctx, &flat(&by_n)) {
                     by_p
                 } else {
                     by_n

@@ -1,7 +1,10 @@
 //! Cross-crate test helpers: a plain dense nalgebra implementation of the
 //! paper's eqs. 6, 7, 21 and 33, fed by an oracle that evaluates the model's
-//! M, C, G with the engine's `f64` evaluator straight from the model text
-//! (not from generated code).
+//! M, C, G with the engine's `f64` evaluator straight from the model as
+//! written, before `riccati_core::opt` (not from generated code, and not
+//! from the optimised forms the code is generated from): C by its own
+//! Christoffel sum over the engine's derivatives of the written M when C is
+//! not written, G as the derivative of the written V when G is not.
 
 use std::path::Path;
 
@@ -41,11 +44,12 @@ pub struct Oracle {
 }
 
 impl Oracle {
-    /// Prepares the evaluation of a model's M, C, G.
-    pub fn new(model: &Model) -> Oracle {
+    /// Prepares the evaluation of a model's M, C, G as written.
+    pub fn new(model: &mut Model) -> Oracle {
+        let (c, g) = written_coriolis_gravity(model);
         let mut outs: Vec<Id> = model.mass.iter().flatten().copied().collect();
-        outs.extend(model.coriolis.iter().flatten());
-        outs.extend(&model.gravity);
+        outs.extend(c.iter().flatten());
+        outs.extend(&g);
         Oracle {
             dof: model.dof(),
             n_params: model.params.len(),
@@ -64,6 +68,43 @@ impl Oracle {
         let g = DVector::from_column_slice(&v[2 * n * n..]);
         (m, c, g)
     }
+}
+
+/// C and G of the model as written: the written ones, or
+/// C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ and G = ∂V/∂q.
+pub fn written_coriolis_gravity(model: &mut Model) -> (Vec<Vec<Id>>, Vec<Id>) {
+    let n = model.dof();
+    let ctx = &mut model.ctx;
+    let syms: Vec<_> = model.q.iter().map(|&q| ctx.as_sym(q).unwrap()).collect();
+    let c = match &model.coriolis {
+        Some(c) => c.clone(),
+        None => {
+            let half = riccati_core::rational::Rational::new(1, 2).unwrap();
+            let mut c = vec![vec![ctx.int(0); n]; n];
+            for k in 0..n {
+                for j in 0..n {
+                    let mut terms = Vec::new();
+                    for i in 0..n {
+                        let a = ctx.diff(model.mass[k][j], syms[i]);
+                        let b = ctx.diff(model.mass[k][i], syms[j]);
+                        let d = ctx.diff(model.mass[i][j], syms[k]);
+                        let ab = ctx.add2(a, b);
+                        let gamma = ctx.sub(ab, d);
+                        let g = ctx.scale(gamma, half);
+                        terms.push(ctx.mul2(g, model.dq[i]));
+                    }
+                    c[k][j] = ctx.add(&terms);
+                }
+            }
+            c
+        }
+    };
+    let g = match (&model.gravity, model.potential) {
+        (Some(g), _) => g.clone(),
+        (None, Some(v)) => syms.iter().map(|&s| ctx.diff(v, s)).collect(),
+        (None, None) => panic!("{} has neither G nor V", model.name),
+    };
+    (c, g)
 }
 
 /// The dense reference of every generated function, for one parameter set.

@@ -6,8 +6,8 @@
 use std::collections::HashMap;
 
 use proptest::prelude::*;
-use riccati_core::codegen::shared_nodes;
 use riccati_core::expr::{Ctx, Evaluator, Func, Id};
+use riccati_core::opt::cost::shared_nodes;
 use riccati_core::rational::Rational;
 
 /// An expression tree independent of the engine.
@@ -246,9 +246,12 @@ fn caret_precedence_is_mathematical() {
     let models = riccati_core::models_from_file(src).unwrap();
     let m = &models[0];
     let env = [2.0, 3.0, 5.0, 0.0, 0.0, 0.0];
-    assert_eq!(m.ctx.eval(m.gravity[0], &env), 2.0 + 3.0 * 25.0);
-    assert_eq!(m.ctx.eval(m.gravity[1], &env), -4.0);
-    assert_eq!(m.ctx.eval(m.gravity[2], &env), 1.0);
+    assert_eq!(
+        m.ctx.eval(m.gravity.as_ref().unwrap()[0], &env),
+        2.0 + 3.0 * 25.0
+    );
+    assert_eq!(m.ctx.eval(m.gravity.as_ref().unwrap()[1], &env), -4.0);
+    assert_eq!(m.ctx.eval(m.gravity.as_ref().unwrap()[2], &env), 1.0);
 }
 
 #[test]

@@ -194,16 +194,18 @@ fn planar_2r_from_dh_is_the_typed_planar2() {
             r_weight: [0.01, 0.01],
         }
     "#;
-    let dh = riccati_core::models_from_file(text).unwrap().remove(0);
+    let mut dh = riccati_core::models_from_file(text).unwrap().remove(0);
     let mut typed = typed;
+    let g_typed = tests::written_coriolis_gravity(&mut typed).1;
+    let g_dh = tests::written_coriolis_gravity(&mut dh).1;
     for i in 0..2 {
         for j in 0..2 {
             // Both in one arena: the expanded forms are normal forms, so equal
             // expressions are the same node.
             let a =
-                riccati_core::simplify::expand_trig(&mut typed.ctx, typed.mass[i][j], 100).unwrap();
+                riccati_core::expand::expand_trig(&mut typed.ctx, typed.mass[i][j], 100).unwrap();
             let b = typed.ctx.import(&dh.ctx, dh.mass[i][j]);
-            let b = riccati_core::simplify::expand_trig(&mut typed.ctx, b, 100).unwrap();
+            let b = riccati_core::expand::expand_trig(&mut typed.ctx, b, 100).unwrap();
             assert_eq!(
                 a,
                 b,
@@ -213,8 +215,8 @@ fn planar_2r_from_dh_is_the_typed_planar2() {
             );
         }
     }
-    let ev_t = Evaluator::new(&typed.ctx, &typed.gravity);
-    let ev_d = Evaluator::new(&dh.ctx, &dh.gravity);
+    let ev_t = Evaluator::new(&typed.ctx, &g_typed);
+    let ev_d = Evaluator::new(&dh.ctx, &g_dh);
     let mut rng = Rng::new(5);
     for _ in 0..100 {
         let mut env: Vec<f64> = (0..4).map(|_| rng.uniform(-3.0, 3.0)).collect();

@@ -64,20 +64,24 @@ fn christoffel_derives_exactly_the_coriolis_of_eq_28() {
     let start = text.find("    coriolis:").unwrap();
     let end = start + text[start..].find('\n').unwrap() + 1;
     let without = format!("{}{}", &text[..start], &text[end..]);
-    let given = load_model("cylindrical.rs");
-    let mut derived = riccati_core::models_from_file(&without).unwrap().remove(0);
-    assert!(derived.coriolis_derived && !given.coriolis_derived);
+    let mut given = load_model("cylindrical.rs");
+    let given_dy = riccati_core::opt::optimize(&mut given).unwrap();
+    let (mut derived, derived_dy) = riccati_core::dynamics_from_file(&without)
+        .unwrap()
+        .remove(0);
+    assert!(derived_dy.coriolis_derived && !given_dy.coriolis_derived);
+    let written = given.coriolis.as_ref().unwrap();
     for i in 0..3 {
         for j in 0..3 {
             // Import the given entry into the derived model's arena: exact
             // equality is equality of canonical node ids.
-            let g = derived.ctx.import(&given.ctx, given.coriolis[i][j]);
+            let g = derived.ctx.import(&given.ctx, written[i][j]);
             assert_eq!(
                 g,
-                derived.coriolis[i][j],
+                derived_dy.coriolis[i][j],
                 "C[{i}][{j}]: eq. 28 has {}, Christoffel gives {}",
                 derived.ctx.display(g),
-                derived.ctx.display(derived.coriolis[i][j])
+                derived.ctx.display(derived_dy.coriolis[i][j])
             );
         }
     }
@@ -89,6 +93,7 @@ fn christoffel_derives_exactly_the_coriolis_of_eq_28() {
 fn mdot_minus_2c_is_skew_symmetric() {
     for file in ["cylindrical.rs", "planar2.rs"] {
         let mut m = load_model(file);
+        let dy = riccati_core::opt::optimize(&mut m).unwrap();
         let n = m.dof();
         let syms: Vec<_> = m
             .joints
@@ -100,13 +105,13 @@ fn mdot_minus_2c_is_skew_symmetric() {
             for j in 0..n {
                 let mut terms = Vec::new();
                 for (k, s) in syms.iter().enumerate() {
-                    let d = m.ctx.diff(m.mass[i][j], *s);
+                    let d = m.ctx.diff(dy.mass[i][j], *s);
                     terms.push(m.ctx.mul2(d, m.dq[k]));
                 }
                 let mdot = m.ctx.add(&terms);
                 let two_c = m
                     .ctx
-                    .scale(m.coriolis[i][j], riccati_core::rational::Rational::int(2));
+                    .scale(dy.coriolis[i][j], riccati_core::rational::Rational::int(2));
                 outs.push(m.ctx.sub(mdot, two_c));
             }
         }
@@ -199,24 +204,24 @@ fn operation_counts_do_not_grow() {
 #[test]
 fn operation_estimate_is_the_emitted_count() {
     for file in model_files() {
-        for mut m in riccati_core::models_from_file(&model_text(&file)).unwrap() {
-            let sys = riccati_core::system::System::build(&mut m);
+        for (mut m, dy) in riccati_core::dynamics_from_file(&model_text(&file)).unwrap() {
+            let sys = riccati_core::system::System::build(&mut m, &dy);
             // Building again on the same arena gives the same (hash-consed) nodes.
-            let module = riccati_core::module::generate(&mut m);
+            let module = riccati_core::emit::generate(&mut m, &dy);
             let sets: Vec<(&str, Vec<riccati_core::expr::Id>)> = vec![
-                ("mass_matrix", m.mass.iter().flatten().copied().collect()),
+                ("mass_matrix", dy.mass.iter().flatten().copied().collect()),
                 (
                     "coriolis_matrix",
-                    m.coriolis.iter().flatten().copied().collect(),
+                    dy.coriolis.iter().flatten().copied().collect(),
                 ),
-                ("gravity", m.gravity.clone()),
+                ("gravity", dy.gravity.clone()),
                 ("dynamics", sys.dynamics.clone()),
                 ("riccati_rhs", sys.riccati.clone()),
                 ("control", sys.control.clone()),
             ];
             for (f, ids) in sets {
-                let est = riccati_core::codegen::op_estimate(&m.ctx, &ids);
-                let count = riccati_core::codegen::op_count(&m.ctx, &ids);
+                let est = riccati_core::opt::cost::op_estimate(&m.ctx, &ids);
+                let count = riccati_core::emit::codegen::op_count(&m.ctx, &ids);
                 let emitted = module.stats.iter().find(|(g, _)| g == f).unwrap().1.total();
                 assert_eq!((est, count), (emitted, emitted), "{} {f}", m.name);
             }

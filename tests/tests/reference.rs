@@ -64,8 +64,8 @@ macro_rules! reference_tests {
                 #![proptest_config(ProptestConfig::with_cases(1000))]
                 #[test]
                 fn every_function_matches_the_dense_reference(c in case(load_model($file).params.len(), g::DOF)) {
-                    let model = load_model($file);
-                    let oracle = Oracle::new(&model);
+                    let mut model = load_model($file);
+                    let oracle = Oracle::new(&mut model);
                     let $v: Vec<f64> = model.params.iter().zip(&c.scale).map(|((_, d), k)| d * k).collect();
                     let $qw: [f64; g::STATE] = c.q_weight.clone().try_into().unwrap();
                     let $rw: [f64; g::DOF] = c.r_weight.clone().try_into().unwrap();

@@ -74,7 +74,7 @@ fn export(
         let ns = 2 * n;
         let nr = ns * (ns + 1) / 2;
         let (bounds, box_text) = sample_box(&model.name, n);
-        let module = riccati_core::module::generate(&mut model);
+        let module = riccati_core::generate_model(&mut model).map_err(|e| e.render(label))?;
         let mut rng = Rng::new(model.name.len() as u64);
         let mut samples = Vec::new();
         for k in 0..SAMPLES {

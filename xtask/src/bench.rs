@@ -126,7 +126,8 @@ pub fn prepare() -> Result<(), TaskError> {
             .map_err(|e| TaskError::BadInput(e.render(name)))?;
         let mut model = models.remove(0);
         let export = riccati_core::export::model_fields(&model, &model_path.display().to_string());
-        let module = riccati_core::module::generate(&mut model);
+        let module = riccati_core::generate_model(&mut model)
+            .map_err(|e| TaskError::BadInput(e.render(name)))?;
         let file = module.to_file_text(&format!("target/bench/models/{name}.rs"));
         let gen_seconds = start.elapsed().as_secs_f64();
         let rs = dir.join("rust").join(format!("{name}.rs"));

@@ -27,9 +27,11 @@ use std::path::Path;
 use proc_macro2::{TokenStream, TokenTree};
 use riccati_core::expr::{Ctx, Evaluator, Id, Node, Sym};
 use riccati_core::model::Model;
-use riccati_core::parse::{parse_expr, parse_value, Expr, Value};
 use riccati_core::rational::Rational;
+use riccati_core::resolve;
+use riccati_core::syntax::{parse_expr, parse_value, Expr, Value};
 use riccati_core::system::{names, packed_index, System};
+use riccati_core::{Dynamics, Error};
 
 use crate::TaskError;
 
@@ -312,96 +314,45 @@ struct Resolver<'a> {
 }
 
 impl Resolver<'_> {
+    /// `e` lowered with this line's names, errors as `file:line:col: message`.
     fn lower(&mut self, ctx: &mut Ctx, e: &Expr) -> Result<Id, String> {
-        Ok(match e {
-            Expr::Num(r, _) => ctx.num(*r),
-            Expr::Float(_, t, s) => {
-                return Err(err_at(
-                    self.file,
-                    self.line,
-                    span_col(*s),
-                    format!("`{t}` has too many digits for exact arithmetic"),
-                ))
+        resolve::lower(ctx, e, self)
+            .map_err(|er| err_at(self.file, self.line, span_col(er.span), er.message))
+    }
+}
+
+impl resolve::Names for Resolver<'_> {
+    fn resolve(&mut self, ctx: &mut Ctx, id: &proc_macro2::Ident) -> Result<Id, Error> {
+        let name = id.to_string();
+        let at = |msg: String| Error::new(id.span(), msg);
+        if let Some(&v) = self.lets.get(&name).or_else(|| self.known.get(&name)) {
+            return Ok(v);
+        }
+        if name == "t" {
+            return Ok(ctx.named("t"));
+        }
+        for (prefix, is_unknown) in [("dS", true), ("S", false)] {
+            let Some((i, j)) = s_index(&name, prefix) else {
+                continue;
+            };
+            if i < 1 || j < 1 || i > self.state || j > self.state {
+                return Err(at(format!(
+                    "there is no entry `{name}`: S is {n}×{n} for this model (indices 1..={n})",
+                    n = self.state
+                )));
             }
-            Expr::Ident(id) => {
-                let name = id.to_string();
-                let col = span_col(id.span());
-                if let Some(&v) = self.lets.get(&name).or_else(|| self.known.get(&name)) {
-                    return Ok(v);
-                }
-                if name == "t" {
-                    return Ok(ctx.named("t"));
-                }
-                for (prefix, is_unknown) in [("dS", true), ("S", false)] {
-                    if let Some((i, j)) = s_index(&name, prefix) {
-                        if i < 1 || j < 1 || i > self.state || j > self.state {
-                            return Err(err_at(
-                                self.file,
-                                self.line,
-                                col,
-                                format!(
-                                    "there is no entry `{name}`: S is {n}×{n} for this model (indices 1..={n})",
-                                    n = self.state
-                                ),
-                            ));
-                        }
-                        let k = packed_index(i - 1, j - 1, self.state);
-                        if !is_unknown {
-                            return Ok(self.s[k]);
-                        }
-                        let sym = ctx.symbol(&format!("dS{k}"));
-                        if self.unknown.is_some_and(|u| u != sym) {
-                            return Err(err_at(
-                                self.file,
-                                self.line,
-                                col,
-                                "a Riccati equation must contain exactly one dSij",
-                            ));
-                        }
-                        self.unknown = Some(sym);
-                        return Ok(ctx.var(sym));
-                    }
-                }
-                return Err(err_at(
-                    self.file,
-                    self.line,
-                    col,
-                    format!("unknown symbol `{name}`: expected a joint, a velocity, a parameter, Sij, t or a `let` name"),
-                ));
+            let k = packed_index(i - 1, j - 1, self.state);
+            if !is_unknown {
+                return Ok(self.s[k]);
             }
-            Expr::Neg(a, _) => {
-                let a = self.lower(ctx, a)?;
-                ctx.neg(a)
+            let sym = ctx.symbol(&format!("dS{k}"));
+            if self.unknown.is_some_and(|u| u != sym) {
+                return Err(at("a Riccati equation must contain exactly one dSij".into()));
             }
-            Expr::Bin(op, a, b, span) => {
-                let a = self.lower(ctx, a)?;
-                let b = self.lower(ctx, b)?;
-                match op {
-                    '+' => ctx.add2(a, b),
-                    '-' => ctx.sub(a, b),
-                    '*' => ctx.mul2(a, b),
-                    _ => {
-                        if ctx.is_zero(b) {
-                            return Err(err_at(
-                                self.file,
-                                self.line,
-                                span_col(*span),
-                                "division by zero",
-                            ));
-                        }
-                        ctx.div(a, b)
-                    }
-                }
-            }
-            Expr::Pow(a, k, _) => {
-                let a = self.lower(ctx, a)?;
-                ctx.pow(a, *k)
-            }
-            Expr::Call(f, a, _) => {
-                let a = self.lower(ctx, a)?;
-                ctx.func(*f, a)
-            }
-        })
+            self.unknown = Some(sym);
+            return Ok(ctx.var(sym));
+        }
+        Err(at(format!("unknown symbol `{name}`: expected a joint, a velocity, a parameter, Sij, t or a `let` name")))
     }
 }
 
@@ -511,7 +462,9 @@ pub fn compare(
         }
         _ => {}
     }
-    let sys = System::build(&mut model);
+    let dy: Dynamics = riccati_core::opt::optimize(&mut model)
+        .map_err(|e| TaskError::BadInput(e.render(&model.name)))?;
+    let sys = System::build(&mut model, &dy);
     let n = model.dof();
     let ns = 2 * n;
     let ctx = &mut model.ctx;
@@ -797,8 +750,8 @@ pub fn compare(
     };
     let mut entries: Vec<(String, Id, Id, bool)> = Vec::new();
     let order = [
-        ("M", &model.mass),
-        ("C", &model.coriolis),
+        ("M", &dy.mass),
+        ("C", &dy.coriolis),
         ("A", &sys.a),
         ("B", &sys.b),
     ];
@@ -820,7 +773,7 @@ pub fn compare(
         for (i, row) in h.iter().enumerate() {
             entries.push((
                 format!("G{}", i + 1),
-                gen(ctx, model.gravity[i]),
+                gen(ctx, dy.gravity[i]),
                 row[0],
                 false,
             ));

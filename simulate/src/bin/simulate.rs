@@ -16,7 +16,9 @@ use std::path::PathBuf;
 
 use proc_macro2::{Span, TokenStream, TokenTree};
 use riccati_core::expr::{Ctx, Evaluator, Id};
-use riccati_core::parse::{parse_expr, Expr};
+use riccati_core::resolve::{self, Names};
+use riccati_core::syntax::parse_expr;
+use riccati_core::Error;
 use simulate::controllers::{by_name, InitialS};
 use simulate::report::{figures, metrics_json, metrics_table, register_font};
 use simulate::sampled::{
@@ -25,42 +27,20 @@ use simulate::sampled::{
 };
 use simulate::{default_reference, paper_reference, simulate, Plant, Settings, PAPER_X0};
 
-fn lower(ctx: &mut Ctx, e: &Expr) -> Result<Id, String> {
-    Ok(match e {
-        Expr::Num(r, _) => ctx.num(*r),
-        Expr::Float(_, t, _) => {
-            return Err(format!(
-                "`{t}` has too many digits for exact arithmetic; round it"
+/// The names of a reference trajectory: only the time `t`.
+struct TimeOnly;
+
+impl Names for TimeOnly {
+    fn resolve(&mut self, ctx: &mut Ctx, id: &proc_macro2::Ident) -> Result<Id, Error> {
+        if id == "t" {
+            Ok(ctx.named("t"))
+        } else {
+            Err(Error::new(
+                id.span(),
+                format!("unknown symbol `{id}` in the reference: only `t` is allowed"),
             ))
         }
-        Expr::Ident(id) if id == "t" => ctx.named("t"),
-        Expr::Ident(id) => {
-            return Err(format!(
-                "unknown symbol `{id}` in the reference: only `t` is allowed"
-            ))
-        }
-        Expr::Neg(a, _) => {
-            let a = lower(ctx, a)?;
-            ctx.neg(a)
-        }
-        Expr::Bin(op, a, b, _) => {
-            let (a, b) = (lower(ctx, a)?, lower(ctx, b)?);
-            match op {
-                '+' => ctx.add2(a, b),
-                '-' => ctx.sub(a, b),
-                '*' => ctx.mul2(a, b),
-                _ => ctx.div(a, b),
-            }
-        }
-        Expr::Pow(a, k, _) => {
-            let a = lower(ctx, a)?;
-            ctx.pow(a, *k)
-        }
-        Expr::Call(f, a, _) => {
-            let a = lower(ctx, a)?;
-            ctx.func(*f, a)
-        }
-    })
+    }
 }
 
 /// A reference from `;`-separated expressions of t.
@@ -79,7 +59,10 @@ fn reference_from(
         let toks: Vec<TokenTree> = ts.into_iter().collect();
         let e = parse_expr(&toks, Span::call_site())
             .map_err(|e| format!("reference entry {}: {}", k + 1, e.message))?;
-        ids.push(lower(&mut ctx, &e).map_err(|e| format!("reference entry {}: {e}", k + 1))?);
+        ids.push(
+            resolve::lower(&mut ctx, &e, &mut TimeOnly)
+                .map_err(|e| format!("reference entry {}: {}", k + 1, e.message))?,
+        );
     }
     if ids.len() != ns {
         return Err(format!(

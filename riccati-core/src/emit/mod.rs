@@ -1,18 +1,20 @@
-//! Assembly of the generated module: constants, `Params`, every unrolled
-//! function, `pack`/`unpack`; and its two renderings, macro expansion tokens
-//! and the checked-in file text.
+//! `emit`: the Rust output. Assembly of the generated module (constants,
+//! `Params`, every unrolled function, `pack`/`unpack`) and its two
+//! renderings, macro expansion tokens and the checked-in file text;
+//! [`codegen`] turns DAG outputs into function bodies.
+
+pub mod codegen;
 
 use std::collections::HashMap;
 
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote};
 
-use crate::codegen::{
-    self, emit_fn, emit_split_fn, lit, signed_lit, EmittedFn, FnSpec, Input, OpCount, Shape,
-};
 use crate::expr::{Ctx, Id, Sym};
 use crate::model::{Model, Weight};
+use crate::opt::Dynamics;
 use crate::system::{names, packed_index, System};
+use codegen::{emit_fn, emit_split_fn, lit, signed_lit, EmittedFn, FnSpec, Input, OpCount, Shape};
 
 /// A generated module, before rendering.
 pub struct Module {
@@ -229,19 +231,19 @@ fn docs(lines: &[&str]) -> Vec<String> {
 }
 
 /// Builds the generated module of a model.
-pub fn generate(model: &mut Model) -> Module {
+pub fn generate(model: &mut Model, dy: &Dynamics) -> Module {
     crate::progress::stage(
         &model.name,
         "the controller's equations (A, B, ẋ, Ṡ, u and their Jacobians)",
     );
-    let sys = System::build(model);
+    let sys = System::build(model, dy);
     // C(q, q̇)·v and M(q)·v for an input vector v (the feedforward of a
     // tracker: C q̇_d and M q̈_d), from the same M and C as the rest
     let v: Vec<Id> = (0..model.dof())
         .map(|i| model.ctx.named(&format!("v[{i}]")))
         .collect();
-    let coriolis_v = crate::system::matvec(&mut model.ctx, &model.coriolis, &v);
-    let mass_v = crate::system::matvec(&mut model.ctx, &model.mass, &v);
+    let coriolis_v = crate::system::matvec(&mut model.ctx, &dy.coriolis, &v);
+    let mass_v = crate::system::matvec(&mut model.ctx, &dy.mass, &v);
     let model = &*model;
     let n = model.dof();
     let ns = 2 * n;
@@ -276,7 +278,7 @@ pub fn generate(model: &mut Model) -> Module {
     let a_ty = mat(quote!(STATE), quote!(STATE));
     let b_ty = mat(quote!(STATE), quote!(DOF));
 
-    let c_doc = if model.coriolis_derived {
+    let c_doc = if dy.coriolis_derived {
         "C(q, q̇) of eq. 1, derived from M by the Christoffel symbols of the first kind, C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ (Ṁ − 2C skew-symmetric, Property 2)."
     } else {
         "C(q, q̇) of eq. 1, as written in the model."
@@ -299,7 +301,7 @@ pub fn generate(model: &mut Model) -> Module {
                 }]),
                 args: vec![("p", p_ty.clone()), ("q", q_ty.clone())],
                 ret: mat(quote!(DOF), quote!(DOF)),
-                shape: Shape::Matrix(model.mass.clone()),
+                shape: Shape::Matrix(dy.mass.clone()),
                 libm: model.libm,
             },
             &by_q,
@@ -310,7 +312,7 @@ pub fn generate(model: &mut Model) -> Module {
                 doc: docs(&[c_doc]),
                 args: vec![("p", p_ty.clone()), ("q", q_ty.clone()), ("dq", q_ty.clone())],
                 ret: mat(quote!(DOF), quote!(DOF)),
-                shape: Shape::Matrix(model.coriolis.clone()),
+                shape: Shape::Matrix(dy.coriolis.clone()),
                 libm: model.libm,
             },
             &by_q,
@@ -321,7 +323,7 @@ pub fn generate(model: &mut Model) -> Module {
                 doc: docs(&[g_doc]),
                 args: vec![("p", p_ty.clone()), ("q", q_ty.clone())],
                 ret: quote!([f64; DOF]),
-                shape: Shape::Vector(model.gravity.clone()),
+                shape: Shape::Vector(dy.gravity.clone()),
                 libm: model.libm,
             },
             &by_q,

@@ -1,7 +1,7 @@
 //! M(q), V(q) of a serial arm from its kinematic description.
 //!
 //! Each link i has a local transform Xᵢ(qᵢ) = pre · J(qᵢ) · post from frame
-//! i−1 to frame i (see [`parse::Convention`] for what pre, J and post are
+//! i−1 to frame i (see [`Convention`] for what pre, J and post are
 //! in each convention), and the axis of joint i is known in one frame f(i)
 //! (frame i−1 for standard DH, frame i otherwise) through that frame's origin.
 //!
@@ -21,19 +21,17 @@
 //! they stay small. V = −Σ mₖ gᵀ p_cₖ uses the world poses P_{k,0}.
 //!
 //! Every pose entry and every entry of M and V is expanded with
-//! `cos² → 1 − sin²` ([`crate::simplify`]) when that stays within a term
+//! `cos² → 1 − sin²` ([`crate::expand`]) when that stays within a term
 //! budget; sin qᵢ and cos qᵢ are the only trigonometric functions of joint
 //! variables (angle offsets are expanded by the sum formulas, multiples of
 //! π/2 are exact), so they are shared by every entry.
 
-pub mod parse;
-
 use crate::error::{Error, Errors};
+use crate::expand::simplify;
 use crate::expr::{Ctx, Func, Id, Sym};
-use crate::parse::{Expr, Value};
 use crate::rational::Rational;
-use crate::simplify::simplify;
-pub use parse::{parse_kinematics, Convention, JointType, KinDef, LinkDef};
+pub use crate::syntax::{Convention, JointType, KinDef, LinkDef};
+use crate::syntax::{Expr, Value};
 
 /// Term budget per expanded entry: beyond it the entry stays unexpanded.
 /// Measured on the 6- and 7-DOF arms (operation count of `riccati_rhs`):

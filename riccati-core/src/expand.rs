@@ -1,4 +1,6 @@
-//! Expansion into a sum of monomials with the Pythagorean identity applied.
+//! Expansion into a sum of monomials with the Pythagorean identity applied,
+//! and the greedy Horner form of an expansion (engine facilities, like
+//! differentiation; which form a model keeps is [`crate::opt`]'s choice).
 //!
 //! The canonical builders never distribute products over sums (that keeps the
 //! LDLᵀ DAG polynomial). Kinematic derivations are the opposite case: the
@@ -257,16 +259,11 @@ pub fn expand_factored(ctx: &mut Ctx, e: Id, limit: usize, inner: &[Id]) -> Opti
     Some(horner(ex.ctx, p, inner))
 }
 
-/// The cheapest of three forms of a set of expressions, by the operation
-/// count of emitting them together (CSE included): each entry as it is, or
-/// expanded and put in greedy Horner form ([`expand_factored`]) with no
-/// preference, or with the `params` innermost (entries whose expansion
-/// exceeds `limit` terms stay as they are). Starting from the cheapest whole
-/// set, single entries are then switched to another form where that lowers
-/// the total, so the result is never more expensive than the input.
-pub fn cheaper_form(ctx: &mut Ctx, entries: &[Id], limit: usize, params: &[Id]) -> Vec<Id> {
-    use crate::codegen::op_estimate;
-    // One expander for all entries: their expansions share sub-expansions.
+/// For each `inner` set, `entries` each expanded and put in greedy Horner
+/// form with those atoms innermost ([`expand_factored`]); an entry whose
+/// expansion exceeds `limit` terms stays as it is. One expansion serves all
+/// entries and all sets (their expansions share sub-expansions).
+pub fn horner_forms(ctx: &mut Ctx, entries: &[Id], limit: usize, inners: &[&[Id]]) -> Vec<Vec<Id>> {
     let mut ex = Expander {
         ctx,
         limit,
@@ -275,39 +272,19 @@ pub fn cheaper_form(ctx: &mut Ctx, entries: &[Id], limit: usize, params: &[Id]) 
     };
     let polys: Vec<Option<Poly>> = entries.iter().map(|&e| ex.poly(e)).collect();
     drop(ex.memo);
-    let mut forms = vec![entries.to_vec()];
-    for inner in [&[][..], params] {
-        let f: Vec<Id> = entries
-            .iter()
-            .zip(&polys)
-            .map(|(&e, p)| match p {
-                Some(p) => horner(ctx, p.clone(), inner),
-                None => e,
-            })
-            .collect();
-        forms.push(f);
-    }
-    let costs: Vec<usize> = forms.iter().map(|f| op_estimate(ctx, f)).collect();
-    let first = (0..forms.len())
-        .min_by_key(|&k| costs[k])
-        .expect("three forms");
-    let mut best = forms[first].clone();
-    let mut cost = costs[first];
-    for k in 0..best.len() {
-        for form in &forms {
-            if form[k] == best[k] {
-                continue;
-            }
-            let old = std::mem::replace(&mut best[k], form[k]);
-            let c = op_estimate(ctx, &best);
-            if c < cost {
-                cost = c;
-            } else {
-                best[k] = old;
-            }
-        }
-    }
-    best
+    inners
+        .iter()
+        .map(|inner| {
+            entries
+                .iter()
+                .zip(&polys)
+                .map(|(&e, p)| match p {
+                    Some(p) => horner(ctx, p.clone(), inner),
+                    None => e,
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// `e` expanded into monomials with `cos²u → 1 − sin²u`, or `None` when the
@@ -363,7 +340,7 @@ mod tests {
 
     #[test]
     fn horner_keeps_the_value_and_saves_operations() {
-        use crate::codegen::op_estimate;
+        use crate::opt::cost::op_estimate;
         let mut ctx = Ctx::new();
         let v: Vec<Id> = ["a", "b", "c", "m1", "m2"]
             .iter()
@@ -406,7 +383,7 @@ mod tests {
         let m12 = ctx.add2(m1, m2);
         assert!(ctx.reachable(&[f]).contains(&m12), "{}", ctx.display(f));
         // cheaper_form never returns a more expensive set.
-        let set = cheaper_form(&mut ctx, &[e, sa, m12], 100, &params);
+        let set = crate::opt::cheaper_form(&mut ctx, &[e, sa, m12], 100, &params);
         assert!(op_estimate(&ctx, &set) <= op_estimate(&ctx, &[e, sa, m12]));
     }
 

@@ -1,0 +1,731 @@
+//! `model`: a parsed arm definition validated and lowered onto the
+//! expression DAG exactly as written.
+//!
+//! **Invariant:** nothing here rewrites the model. M is the written matrix
+//! (or the one derived from a `kinematics` block), C and G are the written
+//! ones or absent, V is the written (or derived) potential; Christoffel
+//! symbols, ∂V/∂q and the choice of cheaper forms are [`crate::opt`]'s.
+//! Everything a user can get wrong is refused here, at its token: names,
+//! sizes, shapes, symmetry, weights, and the physics (positive link masses,
+//! rigid-body inertias, M ≻ 0 at the defaults).
+//!
+//! Symbols are registered in a fixed order: joints `q`, velocities `dq`, then
+//! parameters, so that an evaluation environment is `[q.., dq.., params..]`.
+
+mod checks;
+pub mod kinematics;
+
+use proc_macro2::Span;
+
+use crate::error::{Error, Errors};
+use crate::expr::{Ctx, Id, Sym};
+use crate::resolve::{self, ArmNames, Scope};
+use crate::syntax::{ArmDef, Expr, KinDef, Value};
+pub use checks::inertia_problem;
+use checks::{check_links, mass_not_positive, numerically_equal, reserved_reason, weight};
+use kinematics::Lower;
+
+/// Default `split_above`: the size (in operations) beyond which a
+/// matrix-valued Jacobian is emitted as per-column helpers. One function of
+/// that size compiles in about a second at opt-level 3 here; the planar
+/// 7-link arm's 57k-operation `riccati_jacobian_x` took 27 s as one function.
+pub const SPLIT_ABOVE: usize = 10_000;
+
+/// A diagonal or full weight matrix (Q or R), as numbers.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Weight {
+    /// `diag(w)`
+    Diag(Vec<f64>),
+    /// a full symmetric matrix, row-major
+    Full(Vec<Vec<f64>>),
+}
+
+impl Weight {
+    /// The weight as a dense matrix.
+    pub fn dense(&self) -> Vec<Vec<f64>> {
+        match self {
+            Weight::Diag(d) => (0..d.len())
+                .map(|i| {
+                    (0..d.len())
+                        .map(|j| if i == j { d[i] } else { 0.0 })
+                        .collect()
+                })
+                .collect(),
+            Weight::Full(m) => m.clone(),
+        }
+    }
+}
+
+/// The source text of each model entry, as written (for exports and reports).
+#[derive(Clone, Debug, Default)]
+pub struct SourceText {
+    /// `mass[i][j]` as written.
+    pub mass: Vec<Vec<String>>,
+    /// `coriolis[i][j]` as written, if given.
+    pub coriolis: Option<Vec<Vec<String>>>,
+    /// `gravity[i]` as written, if given.
+    pub gravity: Option<Vec<String>>,
+    /// `potential` as written, if given.
+    pub potential: Option<String>,
+    /// The `kinematics` block as written, if given.
+    pub kinematics: Option<KinSource>,
+}
+
+/// A `kinematics` block's entries as written.
+#[derive(Clone, Debug, Default)]
+pub struct KinSource {
+    /// `gravity` entries.
+    pub gravity: Vec<String>,
+    /// `dh_standard`, `dh_modified` or `urdf`.
+    pub convention: String,
+    /// One per link.
+    pub links: Vec<LinkSource>,
+}
+
+/// One link's entries as written (lists are flattened; absent ones empty).
+#[derive(Clone, Debug, Default)]
+pub struct LinkSource {
+    /// `revolute` or `prismatic`.
+    pub joint: String,
+    /// `[a, alpha, d, theta]`
+    pub dh: Vec<String>,
+    /// `xyz`
+    pub xyz: Vec<String>,
+    /// `rpy`
+    pub rpy: Vec<String>,
+    /// `axis`
+    pub axis: Vec<String>,
+    /// `mass`
+    pub mass: String,
+    /// `com` (`["0", "0", "0"]` when left out)
+    pub com: Vec<String>,
+    /// `[ixx, ixy, ixz, iyy, iyz, izz]` (zeros when left out)
+    pub inertia: Vec<String>,
+}
+
+fn texts(v: &Option<Value>, default: &[&str]) -> Vec<String> {
+    match v {
+        Some(Value::List(items, _)) => items
+            .iter()
+            .map(|it| match it {
+                Value::Expr(_, t) => t.clone(),
+                Value::List(..) => String::from("?"),
+            })
+            .collect(),
+        Some(Value::Expr(_, t)) => vec![t.clone()],
+        None => default.iter().map(|s| s.to_string()).collect(),
+    }
+}
+
+fn kinematics_source(k: &KinDef) -> KinSource {
+    KinSource {
+        gravity: texts(&Some(k.gravity.clone()), &[]),
+        convention: k.convention.0.name().to_string(),
+        links: k
+            .links
+            .0
+            .iter()
+            .map(|l| LinkSource {
+                joint: match l.joint.0 {
+                    crate::syntax::JointType::Revolute => "revolute".into(),
+                    crate::syntax::JointType::Prismatic => "prismatic".into(),
+                },
+                dh: texts(&l.dh, &[]),
+                xyz: texts(&l.xyz, &["0", "0", "0"]),
+                rpy: texts(&l.rpy, &["0", "0", "0"]),
+                axis: texts(&l.axis, &[]),
+                mass: texts(&Some(l.mass.clone()), &[]).concat(),
+                com: texts(&l.com, &["0", "0", "0"]),
+                inertia: texts(&l.inertia, &["0"; 6]),
+            })
+            .collect(),
+    }
+}
+
+/// A validated arm as written: symbolic M(q), C(q, q̇) or G(q) where given,
+/// V(q), and numeric defaults.
+pub struct Model {
+    /// Module name.
+    pub name: String,
+    /// Doc comment lines.
+    pub docs: Vec<String>,
+    /// Joint names, in order.
+    pub joints: Vec<String>,
+    /// Parameters and their default values, in order.
+    pub params: Vec<(String, f64)>,
+    /// Default Q.
+    pub q_weight: Weight,
+    /// Default R.
+    pub r_weight: Weight,
+    /// The expression arena holding everything below.
+    pub ctx: Ctx,
+    /// Joint symbols.
+    pub q: Vec<Id>,
+    /// Velocity symbols.
+    pub dq: Vec<Id>,
+    /// Parameter symbols.
+    pub p: Vec<Id>,
+    /// M(q) as written (or derived from the kinematics block), symmetric.
+    pub mass: Vec<Vec<Id>>,
+    /// C(q, q̇) as written; `None` when it is to be derived from M.
+    pub coriolis: Option<Vec<Vec<Id>>>,
+    /// G(q) as written; `None` when it is ∂V/∂q.
+    pub gravity: Option<Vec<Id>>,
+    /// V(q) as written or derived from the kinematics block, when G is not given.
+    pub potential: Option<Id>,
+    /// Entries as written.
+    pub source: SourceText,
+    /// Whether the Jacobian functions are emitted (`jacobians:` field).
+    pub jacobians: bool,
+    /// Matrix-valued Jacobians above this many operations are emitted split
+    /// by columns (`split_above:` field, default [`SPLIT_ABOVE`]).
+    pub split_above: usize,
+    /// Elementary functions as `libm::f(x)` calls (`math: libm`) instead of
+    /// `x.f()` methods of std.
+    pub libm: bool,
+    /// The arm block (for errors found after validation).
+    pub span: Span,
+    /// The joints' external names (`joint_names:`), or the joint identifiers.
+    pub joint_names: Vec<String>,
+}
+
+impl Model {
+    /// Degrees of freedom.
+    pub fn dof(&self) -> usize {
+        self.joints.len()
+    }
+}
+
+/// Most joints an arm may have.
+pub const MAX_DOF: usize = 24;
+
+/// Most joints an arm may have with `jacobians: true` (measured: 12 joints
+/// with a diagonal M generate in 3.3 s to a 2.1 MB file, growing as ≈ n^5.8).
+pub const MAX_DOF_WITH_JACOBIANS: usize = 12;
+
+/// Longest arm name: the module is written to `<name>.rs`, and file systems
+/// limit a file name to 255 bytes.
+const MAX_NAME: usize = 100;
+
+/// The lowering context of one arm: the arena and the arm's names.
+pub(crate) struct Lowerer<'a> {
+    pub ctx: &'a mut Ctx,
+    pub names: ArmNames<'a>,
+}
+
+impl Lowerer<'_> {
+    /// `e` lowered with `scope`'s names.
+    pub fn lower(&mut self, e: &Expr, scope: Scope) -> Result<Id, Error> {
+        self.names.scope = scope;
+        resolve::lower(self.ctx, e, &mut self.names)
+    }
+
+    /// The finite value of a constant expression.
+    pub fn constant(&mut self, e: &Expr) -> Result<f64, Error> {
+        resolve::constant(self.ctx, e, &mut self.names)
+    }
+}
+
+struct KinLowerer<'a, 'b> {
+    low: &'b mut Lowerer<'a>,
+    pi: Sym,
+    joints: Vec<Id>,
+}
+
+impl Lower for KinLowerer<'_, '_> {
+    fn ctx(&mut self) -> &mut Ctx {
+        self.low.ctx
+    }
+    fn lower(&mut self, e: &Expr) -> Result<Id, Error> {
+        self.low.lower(e, Scope::Positions)
+    }
+    fn pi(&self) -> Sym {
+        self.pi
+    }
+    fn joints(&self) -> Vec<Id> {
+        self.joints.clone()
+    }
+}
+
+/// A list of expressions of a given length, or an error at the list.
+fn vector<'a>(
+    v: &'a Value,
+    len: usize,
+    what: &str,
+    unit: &str,
+) -> Result<Vec<(&'a Expr, &'a str)>, Error> {
+    match v {
+        Value::List(items, span) => {
+            if items.len() != len {
+                return Err(Error::new(
+                    *span,
+                    format!(
+                        "{what} must have {len} entries ({unit}), found {}",
+                        items.len()
+                    ),
+                ));
+            }
+            items
+                .iter()
+                .map(|it| match it {
+                    Value::Expr(e, text) => Ok((e, text.as_str())),
+                    Value::List(_, s) => Err(Error::new(
+                        *s,
+                        format!("expected a scalar entry of {what}, found a list"),
+                    )),
+                })
+                .collect()
+        }
+        Value::Expr(e, _) => Err(Error::new(
+            e.span(),
+            format!("{what} must be a list `[..]` of {len} entries"),
+        )),
+    }
+}
+
+/// A `len × len` matrix of expressions, or an error at the offending row.
+fn matrix<'a>(
+    v: &'a Value,
+    len: usize,
+    what: &str,
+    unit: &str,
+) -> Result<Vec<Vec<(&'a Expr, &'a str)>>, Error> {
+    match v {
+        Value::List(rows, span) => {
+            if rows.len() != len {
+                return Err(Error::new(
+                    *span,
+                    format!(
+                        "{what} must be {len}×{len} ({unit}), found {} rows",
+                        rows.len()
+                    ),
+                ));
+            }
+            rows.iter()
+                .enumerate()
+                .map(|(i, r)| match r {
+                    Value::List(items, rspan) if items.len() != len => Err(Error::new(
+                        *rspan,
+                        format!(
+                            "row {i} of {what} must have {len} entries ({unit}), found {}",
+                            items.len()
+                        ),
+                    )),
+                    Value::List(..) => vector(r, len, what, unit),
+                    Value::Expr(e, _) => Err(Error::new(
+                        e.span(),
+                        format!("{what} must be a nested list `[[..], ..]` of {len} rows"),
+                    )),
+                })
+                .collect()
+        }
+        Value::Expr(e, _) => Err(Error::new(
+            e.span(),
+            format!("{what} must be a nested list `[[..], ..]`"),
+        )),
+    }
+}
+
+/// The arm's names, checked: duplicates, shadowing, reserved words, length.
+struct ArmNameLists {
+    name: String,
+    joints: Vec<String>,
+    velocities: Vec<String>,
+    params: Vec<String>,
+}
+
+fn check_names(def: &ArmDef) -> Result<ArmNameLists, Errors> {
+    let mut errs = Errors::default();
+    let name = def.name.value.to_string();
+    if let Some(r) = reserved_reason(&name) {
+        errs.push(Error::new(
+            def.name.value.span(),
+            format!("invalid arm name: {r}"),
+        ));
+    } else if name.len() > MAX_NAME {
+        errs.push(Error::new(
+            def.name.value.span(),
+            format!(
+                "invalid arm name: {} characters, at most {MAX_NAME} (it is also the generated file's name)",
+                name.len()
+            ),
+        ));
+    }
+    let (joint_ids, joints_span) = &def.joints.value;
+    if joint_ids.is_empty() {
+        errs.push(Error::new(
+            *joints_span,
+            "the joint list is empty; an arm needs at least one joint",
+        ));
+    }
+    let mut joints: Vec<String> = Vec::new();
+    for j in joint_ids {
+        let n = j.to_string();
+        if joints.contains(&n) {
+            errs.push(Error::new(j.span(), format!("joint `{n}` is named twice")));
+        } else if let Some(r) = reserved_reason(&n) {
+            errs.push(Error::new(j.span(), format!("invalid joint name: {r}")));
+        }
+        joints.push(n);
+    }
+    let velocities: Vec<String> = joints.iter().map(|j| format!("d{j}")).collect();
+    for id in joint_ids {
+        let n = id.to_string();
+        if let Some(k) = velocities.iter().position(|v| *v == n) {
+            errs.push(Error::new(
+                id.span(),
+                format!(
+                    "joint `{n}` clashes with the velocity of joint `{}`",
+                    joints[k]
+                ),
+            ));
+        }
+    }
+    let mut params: Vec<String> = Vec::new();
+    for (id, _) in def.params.iter().flat_map(|p| &p.value) {
+        let n = id.to_string();
+        let problem = if params.contains(&n) {
+            Some(format!("parameter `{n}` is declared twice"))
+        } else if joints.contains(&n) {
+            Some(format!("parameter `{n}` shadows the joint `{n}`"))
+        } else if let Some(k) = velocities.iter().position(|v| *v == n) {
+            Some(format!(
+                "parameter `{n}` shadows the velocity of joint `{}`",
+                joints[k]
+            ))
+        } else {
+            reserved_reason(&n).map(|r| format!("invalid parameter name: {r}"))
+        };
+        if let Some(p) = problem {
+            errs.push(Error::new(id.span(), p));
+        }
+        params.push(n);
+    }
+    errs.or_ok(ArmNameLists {
+        name,
+        joints,
+        velocities,
+        params,
+    })
+}
+
+/// Sizes beyond which generation would run for minutes and emit tens of
+/// megabytes are refused with the reason and the way out, not started.
+/// Returns whether the Jacobians are emitted.
+fn check_size(def: &ArmDef, n: usize) -> Result<bool, Errors> {
+    let nr = 2 * n * (2 * n + 1) / 2;
+    if n > MAX_DOF {
+        return Err(Errors::one(Error::new(
+            def.joints.value.1,
+            format!(
+                "{n} joints: at most {MAX_DOF} are supported (the Riccati equation of {n} joints has {nr} entries)"
+            ),
+        )));
+    }
+    let jacobians = def.jacobians.as_ref().is_none_or(|f| f.value);
+    if jacobians && n > MAX_DOF_WITH_JACOBIANS {
+        let span = def
+            .jacobians
+            .as_ref()
+            .map_or(def.name.value.span(), |f| f.key.span());
+        return Err(Errors::one(Error::new(
+            span,
+            format!(
+                "{n} joints with the Jacobian functions: ∂Ṡ/∂s alone would be a {nr} × {nr} matrix; above {MAX_DOF_WITH_JACOBIANS} joints set `jacobians: false` (the tracker and the sdre and pid controllers need no Jacobians)"
+            ),
+        )));
+    }
+    Ok(jacobians)
+}
+
+/// The entries of one matrix field lowered with `scope`, and their source text.
+fn lower_matrix(
+    low: &mut Lowerer<'_>,
+    rows: &[Vec<(&Expr, &str)>],
+    scope: Scope,
+    errs: &mut Errors,
+) -> (Vec<Vec<Id>>, Vec<Vec<String>>, bool) {
+    let mut ok = true;
+    let mut out = Vec::new();
+    for row in rows {
+        let mut ids = Vec::new();
+        for (e, _) in row {
+            match low.lower(e, scope) {
+                Ok(id) => ids.push(id),
+                Err(er) => {
+                    errs.push(er);
+                    ok = false;
+                }
+            }
+        }
+        out.push(ids);
+    }
+    let text = rows
+        .iter()
+        .map(|r| r.iter().map(|(_, t)| t.to_string()).collect())
+        .collect();
+    (out, text, ok)
+}
+
+/// M from the `kinematics` block (with V) or the `mass` field, symmetric.
+fn lower_mass(
+    low: &mut Lowerer<'_>,
+    def: &ArmDef,
+    q: &[Id],
+    p: &[Id],
+    defaults: &[f64],
+    source: &mut SourceText,
+    errs: &mut Errors,
+) -> (Vec<Vec<Id>>, Option<Id>) {
+    let n = q.len();
+    let mut mass = Vec::new();
+    let mut potential = None;
+    if let Some(kin) = &def.kinematics {
+        let pi_sym = low.ctx.symbol("π");
+        low.names.pi = Some(low.ctx.var(pi_sym));
+        let mut kl = KinLowerer {
+            joints: q.to_vec(),
+            low: &mut *low,
+            pi: pi_sym,
+        };
+        match kinematics::derive(&mut kl, &kin.value) {
+            Ok(d) => {
+                mass = d.mass;
+                potential = Some(d.potential);
+                source.kinematics = Some(kinematics_source(&kin.value));
+                for e in check_links(low, &kin.value, p, defaults, pi_sym) {
+                    errs.push(e);
+                }
+            }
+            Err(e) => errs.extend(e),
+        }
+        low.names.pi = None;
+    }
+    let Some(def_mass) = &def.mass else {
+        return (mass, potential);
+    };
+    let joint_unit = format!("one per joint of [{}]", low.names.joints.join(", "));
+    let rows = match matrix(&def_mass.value, n, "mass", &joint_unit) {
+        Ok(rows) => rows,
+        Err(e) => {
+            errs.push(e);
+            return (mass, potential);
+        }
+    };
+    let (m, text, ok) = lower_matrix(low, &rows, Scope::Positions, errs);
+    source.mass = text;
+    mass = m;
+    if ok {
+        for i in 0..n {
+            for j in 0..i {
+                let (a, b) = (mass[i][j], mass[j][i]);
+                if a != b && !numerically_equal(low.ctx, a, b) {
+                    errs.push(Error::new(
+                        rows[i][j].0.span(),
+                        format!(
+                            "mass is not symmetric: mass[{i}][{j}] = {} but mass[{j}][{i}] = {}",
+                            low.ctx.display(a),
+                            low.ctx.display(b)
+                        ),
+                    ));
+                }
+                mass[i][j] = b;
+            }
+        }
+    }
+    (mass, potential)
+}
+
+/// The written C, if given.
+fn lower_coriolis(
+    low: &mut Lowerer<'_>,
+    def: &ArmDef,
+    n: usize,
+    source: &mut SourceText,
+    errs: &mut Errors,
+) -> Option<Vec<Vec<Id>>> {
+    let c = def.coriolis.as_ref()?;
+    let joint_unit = format!("one per joint of [{}]", low.names.joints.join(", "));
+    match matrix(&c.value, n, "coriolis", &joint_unit) {
+        Ok(rows) => {
+            let (c, text, _) = lower_matrix(low, &rows, Scope::States, errs);
+            source.coriolis = Some(text);
+            Some(c)
+        }
+        Err(e) => {
+            errs.push(e);
+            None
+        }
+    }
+}
+
+/// The written G, or the written V (into `potential`).
+fn lower_gravity(
+    low: &mut Lowerer<'_>,
+    def: &ArmDef,
+    n: usize,
+    potential: &mut Option<Id>,
+    source: &mut SourceText,
+    errs: &mut Errors,
+) -> Option<Vec<Id>> {
+    if let Some(g) = &def.gravity {
+        let joint_unit = format!("one per joint of [{}]", low.names.joints.join(", "));
+        let mut gravity = Vec::new();
+        match vector(&g.value, n, "gravity", &joint_unit) {
+            Ok(items) => {
+                source.gravity = Some(items.iter().map(|(_, t)| t.to_string()).collect());
+                for (e, _) in items {
+                    match low.lower(e, Scope::Positions) {
+                        Ok(id) => gravity.push(id),
+                        Err(er) => errs.push(er),
+                    }
+                }
+            }
+            Err(e) => errs.push(e),
+        }
+        return Some(gravity);
+    }
+    if let Some(v) = &def.potential {
+        source.potential = Some(v.value.1.clone());
+        match low.lower(&v.value.0, Scope::Positions) {
+            Ok(id) => *potential = Some(id),
+            Err(er) => errs.push(er),
+        }
+    }
+    None
+}
+
+/// `joint_names`, checked, or the joint identifiers.
+fn joint_names(def: &ArmDef, joints: &[String]) -> Result<Vec<String>, Errors> {
+    let Some(f) = &def.joint_names else {
+        return Ok(joints.to_vec());
+    };
+    if f.value.len() != joints.len() {
+        return Err(Errors::one(Error::new(
+            f.key.span(),
+            format!(
+                "joint_names has {} names for {} joints",
+                f.value.len(),
+                joints.len()
+            ),
+        )));
+    }
+    for (n, span) in &f.value {
+        if n.is_empty() || n.len() > 128 || n.chars().any(char::is_control) {
+            return Err(Errors::one(Error::new(
+                *span,
+                "a joint name must be 1 to 128 characters without control characters",
+            )));
+        }
+    }
+    Ok(f.value.iter().map(|(n, _)| n.clone()).collect())
+}
+
+/// Validates a parsed definition and lowers it, as written.
+pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
+    let ArmNameLists {
+        name,
+        joints,
+        velocities,
+        params,
+    } = check_names(def)?;
+    let n = joints.len();
+    let jacobians = check_size(def, n)?;
+    let joint_names = joint_names(def, &joints)?;
+    crate::progress::stage(&name, "M, C and G (derivation and simplification)");
+    let mut ctx = Ctx::new();
+    let q: Vec<Id> = joints.iter().map(|j| ctx.named(j)).collect();
+    let dq: Vec<Id> = velocities.iter().map(|v| ctx.named(v)).collect();
+    let p: Vec<Id> = params.iter().map(|v| ctx.named(v)).collect();
+    let mut low = Lowerer {
+        ctx: &mut ctx,
+        names: ArmNames {
+            joints: &joints,
+            velocities: &velocities,
+            params: &params,
+            pi: None,
+            scope: Scope::Positions,
+        },
+    };
+    let mut errs = Errors::default();
+    let mut param_values = Vec::new();
+    for (id, e) in def.params.iter().flat_map(|p| &p.value) {
+        match low.constant(e) {
+            Ok(v) => param_values.push((id.to_string(), v)),
+            Err(e) => errs.push(e),
+        }
+    }
+    // the parameter defaults, in the order of `p`, for the numerical checks
+    let defaults: Vec<f64> = param_values.iter().map(|(_, v)| *v).collect();
+    let mut source = SourceText::default();
+    let (mass, mut potential) =
+        lower_mass(&mut low, def, &q, &p, &defaults, &mut source, &mut errs);
+    // M must be symmetric positive definite where the controller will run:
+    // checked numerically at the parameter defaults over a deterministic
+    // sample of joint states (a singular or indefinite M would be inverted
+    // by the generated code as if it were not).
+    if errs.is_empty() && mass.len() == n && mass.iter().all(|r| r.len() == n) {
+        let span = def
+            .mass
+            .as_ref()
+            .map(|f| f.key.span())
+            .or_else(|| def.kinematics.as_ref().map(|f| f.key.span()))
+            .unwrap_or(def.span);
+        if let Some(e) = mass_not_positive(low.ctx, &mass, &q, &p, &defaults, &joints, span) {
+            errs.push(e);
+        }
+    }
+    let coriolis = lower_coriolis(&mut low, def, n, &mut source, &mut errs);
+    let gravity = lower_gravity(&mut low, def, n, &mut potential, &mut source, &mut errs);
+    let state_unit = format!(
+        "one per state of [{}, {}]",
+        joints.join(", "),
+        velocities.join(", ")
+    );
+    let joint_unit = format!("one per joint of [{}]", joints.join(", "));
+    let q_weight = weight(
+        &mut low,
+        &def.q_weight.value,
+        2 * n,
+        "q_weight",
+        &state_unit,
+        false,
+    );
+    let r_weight = weight(
+        &mut low,
+        &def.r_weight.value,
+        n,
+        "r_weight",
+        &joint_unit,
+        true,
+    );
+    let (q_weight, r_weight) = match (q_weight, r_weight) {
+        (Ok(a), Ok(b)) if errs.is_empty() => (a, b),
+        (a, b) => {
+            errs.extend(Errors(a.err().into_iter().chain(b.err()).collect()));
+            return Err(errs);
+        }
+    };
+    Ok(Model {
+        name,
+        docs: def.docs.clone(),
+        joints,
+        params: param_values,
+        q_weight,
+        r_weight,
+        ctx,
+        q,
+        dq,
+        p,
+        mass,
+        coriolis,
+        gravity,
+        potential,
+        source,
+        jacobians,
+        split_above: def.split_above.as_ref().map_or(SPLIT_ABOVE, |f| f.value),
+        libm: def.math.as_ref().is_some_and(|f| f.value),
+        span: def.name.value.span(),
+        joint_names,
+    })
+}

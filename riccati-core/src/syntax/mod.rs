@@ -1,0 +1,311 @@
+//! `syntax`: the arm language's text to a spanned AST, nothing checked
+//! beyond the grammar.
+//!
+//! The macro and the xtask both call [`parse_arm`] on the tokens inside
+//! `arm! { ... }`, so they accept exactly the same text and report errors at
+//! the same tokens. One [`record::Record`] parser serves the arm's fields,
+//! the `kinematics` block and its links; [`expr`] parses expressions.
+
+pub mod expr;
+pub mod kinematics;
+pub mod record;
+
+use proc_macro2::{Delimiter, Ident, Span, TokenStream, TokenTree};
+
+pub use expr::{
+    parse_expr, parse_value, tokens_text, BinOp, Expr, Value, MAX_LIST_NESTING, MAX_NESTING,
+};
+pub use kinematics::{parse_kinematics, Convention, JointType, KinDef, LinkDef};
+pub use record::Field;
+
+use crate::error::{Error, Errors};
+use record::{parse_doc, single_group, split_commas, Record};
+
+/// The parsed (not yet validated) contents of an `arm! { ... }` block.
+#[derive(Clone, Debug)]
+pub struct ArmDef {
+    /// Doc comments written before the fields.
+    pub docs: Vec<String>,
+    /// `name: ident`
+    pub name: Field<Ident>,
+    /// `joints: [..]`, with the span of the list
+    pub joints: Field<(Vec<Ident>, Span)>,
+    /// `params: { name: number, .. }`
+    pub params: Option<Field<Vec<(Ident, Expr)>>>,
+    /// `mass: [[..], ..]` (or `kinematics`)
+    pub mass: Option<Field<Value>>,
+    /// `kinematics: { .. }`: M and V derived from the chain (instead of
+    /// `mass`, `coriolis`, `gravity`, `potential`)
+    pub kinematics: Option<Field<KinDef>>,
+    /// `coriolis: [[..], ..]` (optional: derived by Christoffel symbols)
+    pub coriolis: Option<Field<Value>>,
+    /// `gravity: [..]`
+    pub gravity: Option<Field<Value>>,
+    /// `potential: expr`, with its source text
+    pub potential: Option<Field<(Expr, String)>>,
+    /// `q_weight: [..]` or `[[..], ..]`
+    pub q_weight: Field<Value>,
+    /// `r_weight: [..]` or `[[..], ..]`
+    pub r_weight: Field<Value>,
+    /// `jacobians: true | false` (default true): whether to emit the four
+    /// Jacobian functions (they dominate size and compile time of large arms)
+    pub jacobians: Option<Field<bool>>,
+    /// `split_above: N` (default [`crate::model::SPLIT_ABOVE`]): a
+    /// matrix-valued Jacobian function with more operations than this is
+    /// emitted as one helper per column (see `codegen::emit_split_fn`)
+    pub split_above: Option<Field<usize>>,
+    /// `math: std | libm` (default std): emit `x.sin()` or `libm::sin(x)`
+    /// (the latter for `#![no_std]` crates)
+    pub math: Option<Field<bool>>,
+    /// `joint_names: ["..", ..]`: the joints' names outside the arm language
+    /// (a URDF's), one string per joint, each with its span
+    pub joint_names: Option<Field<Vec<(String, Span)>>>,
+    /// Span of the whole block (for errors about missing fields).
+    pub span: Span,
+}
+
+const FIELDS: [&str; 14] = [
+    "name",
+    "joints",
+    "params",
+    "mass",
+    "kinematics",
+    "coriolis",
+    "gravity",
+    "potential",
+    "q_weight",
+    "r_weight",
+    "jacobians",
+    "split_above",
+    "math",
+    "joint_names",
+];
+
+/// Parses the body of an `arm! { ... }` invocation.
+pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors> {
+    let tokens: Vec<TokenTree> = input.into_iter().collect();
+    let (docs, rest) = leading_docs(&tokens)?;
+    let rec = Record::parse(rest.to_vec(), block_span, &FIELDS, None)?;
+    // Missing fields are reported at the arm's name when it has one.
+    let rec = match rec.field("name", false, &mut Errors::default(), |v, _| match v {
+        [TokenTree::Ident(id)] => Ok(id.clone()),
+        _ => Err(Errors::default()),
+    }) {
+        Some(f) => rec.owned_by(format!("arm `{}`", f.value), f.value.span()),
+        None => rec.owned_by("this arm", block_span),
+    };
+    let mut errs = Errors::default();
+    let name = rec.field("name", true, &mut errs, |v, _| Ok(arm_name(v)?));
+    let joints = rec.field("joints", true, &mut errs, joint_list);
+    let params = rec.field("params", false, &mut errs, param_list);
+    let kinematics = rec.field("kinematics", false, &mut errs, parse_kinematics);
+    let joint_names = rec.field("joint_names", false, &mut errs, string_list);
+    let math = rec
+        .keyword(
+            "math",
+            &["std", "libm"],
+            "`std` (x.sin()) or `libm` (libm::sin(x), for no_std)",
+            false,
+            &mut errs,
+        )
+        .map(|f| Field {
+            key: f.key,
+            value: f.value.0 == "libm",
+        });
+    let jacobians = rec.flag("jacobians", &mut errs);
+    let has_kin = rec.has("kinematics");
+    let mass = rec.value("mass", !has_kin, &mut errs);
+    if has_kin {
+        for other in ["mass", "coriolis", "gravity", "potential"] {
+            if let Some(span) = rec.key_span(other) {
+                errs.push(Error::new(
+                    span,
+                    format!("`{other}` is derived from `kinematics`; give one or the other"),
+                ));
+            }
+        }
+    }
+    let coriolis = rec.value("coriolis", false, &mut errs);
+    let gravity = rec.value("gravity", false, &mut errs);
+    let q_weight = rec.value("q_weight", true, &mut errs);
+    let r_weight = rec.value("r_weight", true, &mut errs);
+    let potential = rec.expr("potential", &mut errs);
+    match (rec.key_span("gravity"), &potential) {
+        (Some(_), Some(p)) => errs.push(Error::new(
+            p.key.span(),
+            "give either `gravity` or `potential`, not both",
+        )),
+        (None, None) if !has_kin && !rec.has("potential") => {
+            rec.missing("`gravity` (or `potential`)", &mut errs)
+        }
+        _ => {}
+    }
+    let split_above = rec.field("split_above", false, &mut errs, |v, s| {
+        Ok(operation_count(v, s)?)
+    });
+    if !errs.is_empty() {
+        return Err(errs);
+    }
+    match (name, joints, q_weight, r_weight) {
+        (Some(name), Some(joints), Some(q_weight), Some(r_weight)) => Ok(ArmDef {
+            docs,
+            name,
+            joints,
+            params,
+            mass,
+            kinematics,
+            coriolis,
+            gravity,
+            potential,
+            q_weight,
+            r_weight,
+            jacobians,
+            split_above,
+            math,
+            joint_names,
+            span: block_span,
+        }),
+        _ => Err(Errors::one(Error::new(
+            block_span,
+            "invalid arm definition",
+        ))),
+    }
+}
+
+/// Leading doc comments (`# [doc = "..."]`) and the tokens after them.
+fn leading_docs(tokens: &[TokenTree]) -> Result<(Vec<String>, &[TokenTree]), Errors> {
+    let mut errs = Errors::default();
+    let mut docs = Vec::new();
+    let mut i = 0;
+    while i + 1 < tokens.len() {
+        match (&tokens[i], &tokens[i + 1]) {
+            (TokenTree::Punct(p), TokenTree::Group(g))
+                if p.as_char() == '#' && g.delimiter() == Delimiter::Bracket =>
+            {
+                match parse_doc(g.stream()) {
+                    Some(d) => docs.push(d),
+                    None => errs.push(Error::new(
+                        g.span(),
+                        "only doc comments (`/// ...`) are allowed here",
+                    )),
+                }
+                i += 2;
+            }
+            _ => break,
+        }
+    }
+    if errs.is_empty() {
+        Ok((docs, &tokens[i..]))
+    } else {
+        Err(errs)
+    }
+}
+
+/// `name: ident`
+fn arm_name(v: &[TokenTree]) -> Result<Ident, Error> {
+    match v {
+        [TokenTree::Ident(id)] => Ok(id.clone()),
+        [_, second, ..] => Err(Error::new(
+            second.span(),
+            "the arm's name must be a single identifier",
+        )),
+        [other] => Err(Error::new(
+            other.span(),
+            "the arm's name must be an identifier",
+        )),
+        [] => unreachable!("the record parser refuses empty values"),
+    }
+}
+
+/// `joints: [q1, q2, ..]`
+fn joint_list(v: &[TokenTree], vspan: Span) -> Result<(Vec<Ident>, Span), Errors> {
+    let (stream, span) = single_group(
+        v,
+        Delimiter::Bracket,
+        vspan,
+        "a list of joint names `[q1, q2]`",
+    )?;
+    let mut errs = Errors::default();
+    let mut list = Vec::new();
+    for (piece, end) in split_commas(stream.into_iter().collect(), span) {
+        match piece.as_slice() {
+            [TokenTree::Ident(id)] => list.push(id.clone()),
+            [] => errs.push(Error::new(end, "expected a joint name before this comma")),
+            [first, ..] => errs.push(Error::new(
+                first.span(),
+                "a joint must be a single identifier",
+            )),
+        }
+    }
+    errs.or_ok((list, span))
+}
+
+/// `params: { name: value, .. }`
+fn param_list(v: &[TokenTree], vspan: Span) -> Result<Vec<(Ident, Expr)>, Errors> {
+    let (stream, span) = single_group(v, Delimiter::Brace, vspan, "`{ name: value, .. }`")?;
+    let mut errs = Errors::default();
+    let mut list = Vec::new();
+    for (piece, end) in split_commas(stream.into_iter().collect(), span) {
+        match piece.as_slice() {
+            [TokenTree::Ident(id), TokenTree::Punct(c), rest @ ..] if c.as_char() == ':' => {
+                match parse_expr(rest, c.span()) {
+                    Ok(e) => list.push((id.clone(), e)),
+                    Err(e) => errs.push(e),
+                }
+            }
+            [] => errs.push(Error::new(end, "expected `name: value` before this comma")),
+            [first, ..] => errs.push(Error::new(first.span(), "expected `name: value`")),
+        }
+    }
+    errs.or_ok(list)
+}
+
+/// `joint_names: ["..", ..]`
+fn string_list(v: &[TokenTree], vspan: Span) -> Result<Vec<(String, Span)>, Errors> {
+    let [TokenTree::Group(g)] = v else {
+        return Err(Errors::one(Error::new(
+            vspan,
+            "expected a list of strings, e.g. `joint_names: [\"shoulder\", \"elbow\"]`",
+        )));
+    };
+    if g.delimiter() != Delimiter::Bracket {
+        return Err(Errors::one(Error::new(
+            vspan,
+            "expected a list of strings, e.g. `joint_names: [\"shoulder\", \"elbow\"]`",
+        )));
+    }
+    let mut errs = Errors::default();
+    let mut names = Vec::new();
+    for (piece, end) in split_commas(g.stream().into_iter().collect(), g.span()) {
+        let lit = match piece.as_slice() {
+            [TokenTree::Literal(l)] => {
+                syn::parse2::<syn::LitStr>(TokenStream::from(TokenTree::Literal(l.clone())))
+                    .ok()
+                    .map(|s| (s.value(), l.span()))
+            }
+            _ => None,
+        };
+        match lit {
+            Some(n) => names.push(n),
+            None => errs.push(Error::new(
+                piece.first().map_or(end, TokenTree::span),
+                "expected a string literal (a joint's name)",
+            )),
+        }
+    }
+    errs.or_ok(names)
+}
+
+/// `split_above: N`
+fn operation_count(v: &[TokenTree], _: Span) -> Result<usize, Error> {
+    let expected = "expected a whole number of operations, e.g. `split_above: 10000`";
+    match v {
+        [TokenTree::Literal(lit)] => lit
+            .to_string()
+            .replace('_', "")
+            .parse::<usize>()
+            .map_err(|_| Error::new(lit.span(), expected)),
+        [first, ..] => Err(Error::new(first.span(), expected)),
+        [] => unreachable!("the record parser refuses empty values"),
+    }
+}
