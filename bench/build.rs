@@ -12,7 +12,10 @@ fn main() {
     println!("cargo:rerun-if-changed={}", manifest.display());
     let out = PathBuf::from(std::env::var("OUT_DIR").unwrap()).join("models.rs");
     let mut code = String::new();
-    let names: Vec<(String, usize, bool)> = std::fs::read_to_string(&manifest)
+    // one line per model: name, DOF, whether it has the Jacobians, and the
+    // functions to time against CasADi (from riccati_core's list of emitted
+    // functions, written by `cargo xtask bench-prepare`)
+    let names: Vec<(String, usize, bool, Vec<String>)> = std::fs::read_to_string(&manifest)
         .unwrap_or_default()
         .lines()
         .filter_map(|l| {
@@ -20,13 +23,14 @@ fn main() {
             Some((
                 it.next()?.to_string(),
                 it.next()?.parse().ok()?,
-                it.next().is_none_or(|j| j == "true"),
+                it.next()? == "true",
+                it.next()?.split(',').map(str::to_string).collect(),
             ))
         })
         .collect();
     let mut build = cc::Build::new();
     build.opt_level(3).warnings(false);
-    for (name, dof, jac) in &names {
+    for (name, dof, jac, funcs) in &names {
         let rs = dir.join("rust").join(format!("{name}.rs"));
         println!("cargo:rerun-if-changed={}", rs.display());
         for c in [format!("{name}_casadi.c"), format!("{name}_wrap.c")] {
@@ -48,11 +52,6 @@ fn main() {
         let _ = writeln!(code, "    /// params = [model parameters, Q weights, R weights], as the CasADi functions take them.");
         let _ = writeln!(code, "    pub const PARAMS: &[f64] = &[{}];", params.trim());
         let _ = writeln!(code, "    extern \"C\" {{");
-        let funcs: &[&str] = if *jac {
-            &["riccati_rhs", "control", "dynamics", "riccati_jacobian_s"]
-        } else {
-            &["riccati_rhs", "control", "dynamics"]
-        };
         for f in funcs {
             let _ = writeln!(code, "        #[link_name = \"bench_{name}_{f}\"]\n        pub fn {f}(arg: *const *const f64, out: *mut f64);");
         }
@@ -64,7 +63,7 @@ fn main() {
     }
     let list: Vec<String> = names
         .iter()
-        .map(|(n, _, _)| format!("{n}::Params::bench"))
+        .map(|(n, ..)| format!("{n}::Params::bench"))
         .collect();
     let _ = writeln!(code, "/// Every prepared model's benchmark.\npub const MODELS: &[fn(&mut crate::Report)] = &[{}];", list.join(", "));
     if !names.is_empty() {

@@ -25,6 +25,7 @@
 //! Riccati update and reference feedforward, is the `riccati-runtime` crate.
 
 pub mod arm;
+pub mod function;
 #[rustfmt::skip]
 pub mod registry;
 

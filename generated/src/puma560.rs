@@ -3140,7 +3140,7 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
 ///
-/// `s` and the result are packed row-major upper triangles (S11, S12, …, S66, the order of eq. 32).
+/// `s` and the result are packed: the 12 × 12 S as its row-major upper triangle, 78 entries: S1_1, S1_2, …, S1_12, S2_2, …, S12_12.
 pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RICCATI] {
     let q2 = x[1];
     let q3 = x[2];
@@ -4590,7 +4590,7 @@ pub fn weight_matrices(p: &Params) -> ([[f64; STATE]; STATE], [[f64; DOF]; DOF])
         ],
     )
 }
-/// Packs a symmetric matrix as its row-major upper triangle (S11, S12, …, the order of eq. 32).
+/// Packs a symmetric matrix: the 12 × 12 S as its row-major upper triangle, 78 entries: S1_1, S1_2, …, S1_12, S2_2, …, S12_12.
 pub fn pack(s: &[[f64; STATE]; STATE]) -> [f64; RICCATI] {
     [
         s[0][0],

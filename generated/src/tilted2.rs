@@ -516,7 +516,7 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
 ///
-/// `s` and the result are packed row-major upper triangles (S11, S12, …, S66, the order of eq. 32).
+/// `s` and the result are packed: the 4 × 4 S as its row-major upper triangle, 10 entries: S11, S12, …, S14, S22, …, S44.
 pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RICCATI] {
     let q2 = x[1];
     let dq1 = x[2];
@@ -1368,7 +1368,7 @@ pub fn weight_matrices(p: &Params) -> ([[f64; STATE]; STATE], [[f64; DOF]; DOF])
         [[p.r_weight[0], 0.0], [0.0, p.r_weight[1]]],
     )
 }
-/// Packs a symmetric matrix as its row-major upper triangle (S11, S12, …, the order of eq. 32).
+/// Packs a symmetric matrix: the 4 × 4 S as its row-major upper triangle, 10 entries: S11, S12, …, S14, S22, …, S44.
 pub fn pack(s: &[[f64; STATE]; STATE]) -> [f64; RICCATI] {
     [
         s[0][0],

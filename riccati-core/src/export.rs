@@ -96,7 +96,8 @@ pub fn model_fields(model: &Model, source_label: &str) -> String {
         )
     });
     format!(
-        "\"kinematics\": {kinematics},\n\"jacobians\": {},\n\"model\": {},\n\"source\": {},\n\"joints\": {},\n\"velocities\": {},\n\"params\": [{}],\n\"mass\": {},\n\"coriolis\": {},\n\"gravity\": {},\n\"potential\": {},\n\"q_weight\": {},\n\"q_weight_kind\": {},\n\"r_weight\": {},\n\"r_weight_kind\": {}",
+        "\"functions\": {},\n\"kinematics\": {kinematics},\n\"jacobians\": {},\n\"model\": {},\n\"source\": {},\n\"joints\": {},\n\"velocities\": {},\n\"params\": [{}],\n\"mass\": {},\n\"coriolis\": {},\n\"gravity\": {},\n\"potential\": {},\n\"q_weight\": {},\n\"q_weight_kind\": {},\n\"r_weight\": {},\n\"r_weight_kind\": {}",
+        crate::emit::functions::to_json(model.jacobians),
         model.jacobians,
         string(&model.name),
         string(source_label),

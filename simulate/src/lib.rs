@@ -105,8 +105,8 @@ impl Plant {
     /// A(x), B(x) of eq. 7 as dense matrices.
     pub fn state_matrices(&self, x: &[f64]) -> (DMatrix<f64>, DMatrix<f64>) {
         let ns = self.state();
-        let a = self.eval(Function::StateMatrixA, x, &[], &[], &[]);
-        let b = self.eval(Function::StateMatrixB, x, &[], &[], &[]);
+        let a = self.eval(Function::StateMatricesA, x, &[], &[], &[]);
+        let b = self.eval(Function::StateMatricesB, x, &[], &[], &[]);
         (
             DMatrix::from_row_slice(ns, ns, &a),
             DMatrix::from_row_slice(ns, self.dof(), &b),

@@ -2,7 +2,7 @@
 """CasADi's generated C for the benchmark (`cargo xtask bench`).
 
 For each exported model (JSON with the model as written, see verify.py), builds
-riccati_rhs, control, dynamics and riccati_jacobian_s exactly as verify.py does
+the functions the export marks `benchmarked` exactly as verify.py does
 (SX, cse=True), generates C with casadi.CodeGenerator, and writes a small
 wrapper with a fixed signature per function:
 
@@ -24,9 +24,6 @@ import casadi as ca
 
 import verify
 
-FUNCTIONS = ["riccati_rhs", "control", "dynamics", "riccati_jacobian_s"]
-
-
 def main(out_dir, files):
     os.makedirs(out_dir, exist_ok=True)
     for path in files:
@@ -36,7 +33,9 @@ def main(out_dir, files):
         funcs, _, _ = verify.build(model, prefix=f"{name}_")
         cg = ca.CodeGenerator(f"{name}_casadi.c", {"with_header": False, "casadi_real": "double"})
         wrap = ["#include <stdlib.h>", "typedef long long int casadi_int;", ""]
-        for fn in [f for f in FUNCTIONS if f in funcs]:
+        # the functions the benchmark times, from the export's list
+        benchmarked = [f["name"] for f in model["functions"] if f["benchmarked"]]
+        for fn in benchmarked:
             f = funcs[fn]
             cg.add(f)
             full = f"{name}_{fn}"

@@ -215,26 +215,32 @@ def build(model, prefix=""):
         ),
         "control_jacobian": ca.Function(prefix + "control_jacobian", [params, x, x_ref, s], [ca.jacobian(ctrl, x)], opts),
     }
-    # exported value name -> (casadi function, output index, its inputs)
-    views = {
-        "mass_matrix": ("mass_matrix", 0, "x"),
-        "coriolis_matrix": ("coriolis_matrix", 0, "x"),
-        "gravity": ("gravity", 0, "x"),
-        "coriolis_times": ("coriolis_times", 0, "xu"),
-        "mass_times": ("mass_times", 0, "xu"),
-        "state_matrices.A": ("state_matrices", 0, "x"),
-        "state_matrices.B": ("state_matrices", 1, "x"),
-        "dynamics": ("dynamics", 0, "xu"),
-        "riccati_rhs": ("riccati_rhs", 0, "xs"),
-        "control": ("control", 0, "xrs"),
-        "riccati_jacobian_s": ("riccati_jacobian_s", 0, "xs"),
-        "riccati_jacobian_x": ("riccati_jacobian_x", 0, "xs"),
-        "dynamics_jacobian.x": ("dynamics_jacobian", 0, "xu"),
-        "dynamics_jacobian.u": ("dynamics_jacobian", 1, "xu"),
-        "control_jacobian": ("control_jacobian", 0, "xrs"),
-    }
-    views = {k: v for k, v in views.items() if v[0] in funcs}
+    # exported value name -> (casadi function, output index, its inputs), from
+    # the export's list of generated functions (riccati_core::emit::functions)
+    views = function_views(model["functions"])
+    missing = sorted({f for f, _, _ in views.values()} - set(funcs))
+    if missing:
+        raise SystemExit(
+            f"{model['model']}: the generated functions {', '.join(missing)} have no CasADi "
+            "formula in tests/casadi/verify.py build(); add one"
+        )
     return funcs, views, pval
+
+
+# how a generated argument reaches the CasADi functions, which take
+# (params, x, ...): q, dq and x are x; the vector v of coriolis_times and
+# mass_times is u
+ARG_KIND = {"q": "", "dq": "", "x": "", "u": "u", "v": "u", "x_ref": "r", "s": "s"}
+
+
+def function_views(functions):
+    """{output name: (function, output index, input kind)} of the exported list."""
+    views = {}
+    for f in functions:
+        kind = "x" + "".join(dict.fromkeys(ARG_KIND[a] for a in f["args"]))
+        for k, out in enumerate(f["outputs"]):
+            views[out] = (f["name"], k, kind)
+    return views
 
 
 def arithmetic(f):

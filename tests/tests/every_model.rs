@@ -275,3 +275,47 @@ fn weight_matrices_equal_the_params_weights() {
         );
     }
 }
+
+/// The slice-based view (`generated/src/function.rs`, written from
+/// `riccati_core::emit::functions::FUNCTIONS`), the modules' emitted
+/// functions and the JSON export that the CasADi scripts read all list the
+/// same functions.
+#[test]
+fn the_function_list_the_view_and_the_export_agree() {
+    use riccati_core::emit::functions::FUNCTIONS;
+    let outputs: Vec<String> = FUNCTIONS
+        .iter()
+        .flat_map(|f| f.outputs.iter().map(|o| f.output_name(o)))
+        .collect();
+    let view: Vec<&str> = Function::ALL.iter().map(|f| f.name()).collect();
+    assert_eq!(view, outputs);
+    for f in Function::ALL {
+        let def = FUNCTIONS
+            .iter()
+            .find(|d| f.name().split('.').next() == Some(d.name))
+            .unwrap();
+        assert_eq!(f.is_jacobian(), def.jacobian, "{}", f.name());
+    }
+    for file in model_files() {
+        let mut m = load_model(&file);
+        let fields = riccati_core::export::model_fields(&m, &file);
+        let module = riccati_core::generate_model(&mut m).unwrap();
+        let emitted: Vec<&str> = module.stats.iter().map(|(n, _)| n.as_str()).collect();
+        let listed: Vec<&str> = FUNCTIONS
+            .iter()
+            .filter(|f| m.jacobians || !f.jacobian)
+            .map(|f| f.name)
+            .collect();
+        assert_eq!(emitted, listed, "{file}");
+        let line = fields
+            .lines()
+            .find(|l| l.starts_with("\"functions\": "))
+            .unwrap();
+        let exported: Vec<&str> = line
+            .split("{\"name\": \"")
+            .skip(1)
+            .map(|s| s.split('"').next().unwrap())
+            .collect();
+        assert_eq!(exported, listed, "{file}");
+    }
+}

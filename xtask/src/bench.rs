@@ -187,7 +187,19 @@ pub fn prepare() -> Result<(), TaskError> {
             file.len(),
             ops.join(", ")
         );
-        let _ = writeln!(manifest, "{name} {} {}", model.dof(), model.jacobians);
+        // the functions timed against CasADi, from the one list of emitted functions
+        let timed: Vec<&str> = riccati_core::emit::functions::FUNCTIONS
+            .iter()
+            .filter(|f| f.benchmarked && (model.jacobians || !f.jacobian))
+            .map(|f| f.name)
+            .collect();
+        let _ = writeln!(
+            manifest,
+            "{name} {} {} {}",
+            model.dof(),
+            model.jacobians,
+            timed.join(",")
+        );
         eprintln!(
             "{name}: generated in {:.3} s, {} bytes, release compile {:.2} s",
             gen_seconds,

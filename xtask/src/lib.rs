@@ -267,6 +267,12 @@ pub fn generate_workspace(check: bool) -> Result<Vec<Generated>, TaskError> {
         return Err(TaskError::BadInput(bad.join("\n")));
     }
     all.push(registry(&all, &out_dir));
+    all.push(Generated {
+        module: Module::empty(),
+        text: riccati_core::emit::functions::view_source(),
+        path: out_dir.join("function.rs"),
+        seconds: 0.0,
+    });
     // One module in `math: libm` mode for the crate that CI builds as `#![no_std]`.
     let planar2 = root.join("arm-models/src/planar2.rs");
     all.extend(generate_source_with(

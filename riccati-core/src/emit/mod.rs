@@ -4,6 +4,7 @@
 //! [`codegen`] turns DAG outputs into function bodies.
 
 pub mod codegen;
+pub mod functions;
 
 use std::collections::HashMap;
 
@@ -15,6 +16,7 @@ use crate::model::{Model, Weight};
 use crate::opt::Dynamics;
 use crate::system::{names, packed_index, System};
 use codegen::{emit_fn, emit_split_fn, lit, signed_lit, EmittedFn, FnSpec, Input, OpCount, Shape};
+use functions::{Dim, FunctionDef, Output, FUNCTIONS};
 
 /// A generated module, before rendering.
 pub struct Module {
@@ -226,6 +228,194 @@ fn weight_value(w: &Weight) -> TokenStream {
     }
 }
 
+/// The input bindings of the three kinds of function: of q (and q̇), of
+/// q, q̇ and a vector v, and of the state x (with S, x_ref and u).
+struct Vectors<'a> {
+    by_q: &'a HashMap<Sym, Input>,
+    by_qv: &'a HashMap<Sym, Input>,
+    by_x: &'a HashMap<Sym, Input>,
+}
+
+/// Everything the functions' equations are taken from.
+struct Equations<'a> {
+    model: &'a Model,
+    dy: &'a Dynamics,
+    sys: &'a System,
+    coriolis_v: Vec<Id>,
+    mass_v: Vec<Id>,
+}
+
+/// The packed order of S in words: `S11, S12, …, S44` for the 4 × 4 S.
+fn s_order(ns: usize) -> String {
+    let name = |i: usize, j: usize| {
+        if ns < 10 {
+            format!("S{i}{j}")
+        } else {
+            format!("S{i}_{j}")
+        }
+    };
+    format!(
+        "the {ns} × {ns} S as its row-major upper triangle, {} entries: {}, {}, …, {}, {}, …, {}",
+        ns * (ns + 1) / 2,
+        name(1, 1),
+        name(1, 2),
+        name(1, ns),
+        name(2, 2),
+        name(ns, ns)
+    )
+}
+
+impl Equations<'_> {
+    /// The doc lines and the outputs of the function `name`, or `None` when
+    /// it has no equations here.
+    fn of(&self, name: &str) -> Option<(Vec<String>, Shape)> {
+        let (model, dy, sys) = (self.model, self.dy, self.sys);
+        let kin = model.source.kinematics.is_some();
+        let doc = |lines: &[&str]| docs(lines);
+        Some(match name {
+            "mass_matrix" => (
+                doc(&[if kin {
+                    "M(q) of eq. 1 (symmetric positive definite, Property 1), derived from the kinematics: Σₖ mₖ Jvₖᵀ Jvₖ + Jωₖᵀ Iₖ Jωₖ with the Jacobians of link k in its own frame."
+                } else {
+                    "M(q) of eq. 1 (symmetric positive definite, Property 1)."
+                }]),
+                Shape::Matrix(dy.mass.clone()),
+            ),
+            "coriolis_matrix" => (
+                doc(&[if dy.coriolis_derived {
+                    "C(q, q̇) of eq. 1, derived from M by the Christoffel symbols of the first kind, C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ (Ṁ − 2C skew-symmetric, Property 2)."
+                } else {
+                    "C(q, q̇) of eq. 1, as written in the model."
+                }]),
+                Shape::Matrix(dy.coriolis.clone()),
+            ),
+            "gravity" => (
+                doc(&[if kin {
+                    "G(q) of eq. 1, derived from the kinematics: G = ∂V/∂q with V = −Σₖ mₖ gᵀ p_cₖ (world-frame centres of mass)."
+                } else if model.potential.is_some() {
+                    "G(q) of eq. 1, derived from the model's potential as G = ∂V/∂q."
+                } else {
+                    "G(q) of eq. 1, as written in the model."
+                }]),
+                Shape::Vector(dy.gravity.clone()),
+            ),
+            "coriolis_times" => (
+                doc(&["C(q, q̇)·v, the product of `coriolis_matrix` with a vector (C q̇_d of a tracker's feedforward), without forming C."]),
+                Shape::Vector(self.coriolis_v.clone()),
+            ),
+            "mass_times" => (
+                doc(&["M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M."]),
+                Shape::Vector(self.mass_v.clone()),
+            ),
+            "state_matrices" => (
+                doc(&["A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇]."]),
+                Shape::Pair(sys.a.clone(), sys.b.clone()),
+            ),
+            "dynamics" => (
+                doc(&["The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7."]),
+                Shape::Vector(sys.dynamics.clone()),
+            ),
+            "riccati_rhs" => (
+                docs(&[
+                    "Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.",
+                    "",
+                    &format!("`s` and the result are packed: {}.", s_order(2 * model.dof())),
+                ]),
+                Shape::Vector(sys.riccati.clone()),
+            ),
+            "control" => (
+                doc(&["The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17)."]),
+                Shape::Vector(sys.control.clone()),
+            ),
+            "riccati_jacobian_s" => (
+                doc(&[
+                    "∂Ṡ/∂s of `riccati_rhs`, row k = packed Ṡ entry, column l = packed S entry.",
+                    "",
+                    "A packed off-diagonal entry s_l stands for both S_ij and S_ji, so column l is the",
+                    "derivative with respect to the packed variable (both occurrences): the Jacobian of the",
+                    "map s ↦ Ṡ that an implicit ODE solver integrates. Structural zeros are literal `0.0`.",
+                ]),
+                Shape::Matrix(sys.riccati_jacobian_s.clone()),
+            ),
+            "riccati_jacobian_x" => (
+                doc(&["∂Ṡ/∂x of `riccati_rhs` (eq. 21), row k = packed Ṡ entry, column j = state x_j."]),
+                Shape::Matrix(sys.riccati_jacobian_x.clone()),
+            ),
+            "dynamics_jacobian" => (
+                doc(&["(∂ẋ/∂x, ∂ẋ/∂u) of `dynamics` (eq. 6)."]),
+                Shape::Pair(sys.dynamics_jacobian_x.clone(), sys.dynamics_jacobian_u.clone()),
+            ),
+            "control_jacobian" => (
+                doc(&["∂u/∂x of `control` (eq. 33), with x_ref and S held fixed."]),
+                Shape::Matrix(sys.control_jacobian.clone()),
+            ),
+            _ => return None,
+        })
+    }
+}
+
+fn dim(d: Dim) -> TokenStream {
+    let id = format_ident!("{}", d.name());
+    quote!(#id)
+}
+
+/// The emitter's description of a listed function: its signature from the
+/// list, its docs and outputs from [`Equations::of`]; an error naming the
+/// function when it has no equations.
+fn spec_for<'v>(
+    def: &FunctionDef,
+    eqs: &Equations<'_>,
+    vectors: &Vectors<'v>,
+) -> Result<(FnSpec<'static>, &'v HashMap<Sym, Input>), String> {
+    let (doc, shape) = eqs.of(def.name).ok_or_else(|| {
+        format!(
+            "`{}` is listed in riccati_core::emit::functions::FUNCTIONS but has no equations: add its arm to `Equations::of` in riccati-core/src/emit/mod.rs",
+            def.name
+        )
+    })?;
+    let mut args = vec![("p", quote!(&Params))];
+    for a in def.args {
+        let len = dim(a.len);
+        args.push((a.name, quote!(&[f64; #len])));
+    }
+    let ty = |o: &Output| {
+        let rows = dim(o.rows);
+        match o.cols {
+            Some(c) => {
+                let cols = dim(c);
+                quote!([[f64; #cols]; #rows])
+            }
+            None => quote!([f64; #rows]),
+        }
+    };
+    let ret = match def.outputs {
+        [one] => ty(one),
+        many => {
+            let tys = many.iter().map(ty);
+            quote!((#(#tys),*))
+        }
+    };
+    let names: Vec<&str> = def.args.iter().map(|a| a.name).collect();
+    let map = if names.contains(&"x") {
+        vectors.by_x
+    } else if names.contains(&"v") {
+        vectors.by_qv
+    } else {
+        vectors.by_q
+    };
+    Ok((
+        FnSpec {
+            name: def.name,
+            doc,
+            args,
+            ret,
+            shape,
+            libm: eqs.model.libm,
+        },
+        map,
+    ))
+}
+
 fn docs(lines: &[&str]) -> Vec<String> {
     lines.iter().map(|l| format!(" {l}")).collect()
 }
@@ -269,211 +459,27 @@ pub fn generate(model: &mut Model, dy: &Dynamics) -> Module {
     inputs.s(&mut by_x);
     inputs.x_ref_u(&mut by_x);
 
-    let p_ty = quote!(&Params);
-    let q_ty = quote!(&[f64; DOF]);
-    let x_ty = quote!(&[f64; STATE]);
-    let s_ty = quote!(&[f64; RICCATI]);
-    let mat = |r: TokenStream, c: TokenStream| quote!([[f64; #c]; #r]);
+    let vectors = Vectors {
+        by_q: &by_q,
+        by_qv: &by_qv,
+        by_x: &by_x,
+    };
+    let eqs = Equations {
+        model,
+        dy,
+        sys: &sys,
+        coriolis_v,
+        mass_v,
+    };
     let ctx = &model.ctx;
-    let a_ty = mat(quote!(STATE), quote!(STATE));
-    let b_ty = mat(quote!(STATE), quote!(DOF));
-
-    let c_doc = if dy.coriolis_derived {
-        "C(q, q̇) of eq. 1, derived from M by the Christoffel symbols of the first kind, C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ (Ṁ − 2C skew-symmetric, Property 2)."
-    } else {
-        "C(q, q̇) of eq. 1, as written in the model."
-    };
-    let g_doc = if model.source.kinematics.is_some() {
-        "G(q) of eq. 1, derived from the kinematics: G = ∂V/∂q with V = −Σₖ mₖ gᵀ p_cₖ (world-frame centres of mass)."
-    } else if model.potential.is_some() {
-        "G(q) of eq. 1, derived from the model's potential as G = ∂V/∂q."
-    } else {
-        "G(q) of eq. 1, as written in the model."
-    };
-    let specs: Vec<(FnSpec<'_>, &HashMap<Sym, Input>)> = vec![
-        (
-            FnSpec {
-                name: "mass_matrix",
-                doc: docs(&[if model.source.kinematics.is_some() {
-                    "M(q) of eq. 1 (symmetric positive definite, Property 1), derived from the kinematics: Σₖ mₖ Jvₖᵀ Jvₖ + Jωₖᵀ Iₖ Jωₖ with the Jacobians of link k in its own frame."
-                } else {
-                    "M(q) of eq. 1 (symmetric positive definite, Property 1)."
-                }]),
-                args: vec![("p", p_ty.clone()), ("q", q_ty.clone())],
-                ret: mat(quote!(DOF), quote!(DOF)),
-                shape: Shape::Matrix(dy.mass.clone()),
-                libm: model.libm,
-            },
-            &by_q,
-        ),
-        (
-            FnSpec {
-                name: "coriolis_matrix",
-                doc: docs(&[c_doc]),
-                args: vec![("p", p_ty.clone()), ("q", q_ty.clone()), ("dq", q_ty.clone())],
-                ret: mat(quote!(DOF), quote!(DOF)),
-                shape: Shape::Matrix(dy.coriolis.clone()),
-                libm: model.libm,
-            },
-            &by_q,
-        ),
-        (
-            FnSpec {
-                name: "gravity",
-                doc: docs(&[g_doc]),
-                args: vec![("p", p_ty.clone()), ("q", q_ty.clone())],
-                ret: quote!([f64; DOF]),
-                shape: Shape::Vector(dy.gravity.clone()),
-                libm: model.libm,
-            },
-            &by_q,
-        ),
-        (
-            FnSpec {
-                name: "coriolis_times",
-                doc: docs(&["C(q, q̇)·v, the product of `coriolis_matrix` with a vector (C q̇_d of a tracker's feedforward), without forming C."]),
-                args: vec![("p", p_ty.clone()), ("q", q_ty.clone()), ("dq", q_ty.clone()), ("v", q_ty.clone())],
-                ret: quote!([f64; DOF]),
-                shape: Shape::Vector(coriolis_v),
-                libm: model.libm,
-            },
-            &by_qv,
-        ),
-        (
-            FnSpec {
-                name: "mass_times",
-                doc: docs(&["M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M."]),
-                args: vec![("p", p_ty.clone()), ("q", q_ty.clone()), ("v", q_ty.clone())],
-                ret: quote!([f64; DOF]),
-                shape: Shape::Vector(mass_v),
-                libm: model.libm,
-            },
-            &by_qv,
-        ),
-        (
-            FnSpec {
-                name: "state_matrices",
-                doc: docs(&[
-                    "A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].",
-                ]),
-                args: vec![("p", p_ty.clone()), ("x", x_ty.clone())],
-                ret: quote!((#a_ty, #b_ty)),
-                shape: Shape::Pair(sys.a.clone(), sys.b.clone()),
-                libm: model.libm,
-            },
-            &by_x,
-        ),
-        (
-            FnSpec {
-                name: "dynamics",
-                doc: docs(&["The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7."]),
-                args: vec![("p", p_ty.clone()), ("x", x_ty.clone()), ("u", q_ty.clone())],
-                ret: quote!([f64; STATE]),
-                shape: Shape::Vector(sys.dynamics.clone()),
-                libm: model.libm,
-            },
-            &by_x,
-        ),
-        (
-            FnSpec {
-                name: "riccati_rhs",
-                doc: docs(&[
-                    "Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.",
-                    "",
-                    "`s` and the result are packed row-major upper triangles (S11, S12, …, S66, the order of eq. 32).",
-                ]),
-                args: vec![("p", p_ty.clone()), ("x", x_ty.clone()), ("s", s_ty.clone())],
-                ret: quote!([f64; RICCATI]),
-                shape: Shape::Vector(sys.riccati.clone()),
-                libm: model.libm,
-            },
-            &by_x,
-        ),
-        (
-            FnSpec {
-                name: "control",
-                doc: docs(&["The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17)."]),
-                args: vec![
-                    ("p", p_ty.clone()),
-                    ("x", x_ty.clone()),
-                    ("x_ref", x_ty.clone()),
-                    ("s", s_ty.clone()),
-                ],
-                ret: quote!([f64; DOF]),
-                shape: Shape::Vector(sys.control.clone()),
-                libm: model.libm,
-            },
-            &by_x,
-        ),
-        (
-            FnSpec {
-                name: "riccati_jacobian_s",
-                doc: docs(&[
-                    "∂Ṡ/∂s of `riccati_rhs`, row k = packed Ṡ entry, column l = packed S entry.",
-                    "",
-                    "A packed off-diagonal entry s_l stands for both S_ij and S_ji, so column l is the",
-                    "derivative with respect to the packed variable (both occurrences): the Jacobian of the",
-                    "map s ↦ Ṡ that an implicit ODE solver integrates. Structural zeros are literal `0.0`.",
-                ]),
-                args: vec![("p", p_ty.clone()), ("x", x_ty.clone()), ("s", s_ty.clone())],
-                ret: mat(quote!(RICCATI), quote!(RICCATI)),
-                shape: Shape::Matrix(sys.riccati_jacobian_s.clone()),
-                libm: model.libm,
-            },
-            &by_x,
-        ),
-        (
-            FnSpec {
-                name: "riccati_jacobian_x",
-                doc: docs(&["∂Ṡ/∂x of `riccati_rhs` (eq. 21), row k = packed Ṡ entry, column j = state x_j."]),
-                args: vec![("p", p_ty.clone()), ("x", x_ty.clone()), ("s", s_ty.clone())],
-                ret: mat(quote!(RICCATI), quote!(STATE)),
-                shape: Shape::Matrix(sys.riccati_jacobian_x.clone()),
-                libm: model.libm,
-            },
-            &by_x,
-        ),
-        (
-            FnSpec {
-                name: "dynamics_jacobian",
-                doc: docs(&["(∂ẋ/∂x, ∂ẋ/∂u) of `dynamics` (eq. 6)."]),
-                args: vec![("p", p_ty.clone()), ("x", x_ty.clone()), ("u", q_ty.clone())],
-                ret: quote!((#a_ty, #b_ty)),
-                shape: Shape::Pair(sys.dynamics_jacobian_x.clone(), sys.dynamics_jacobian_u.clone()),
-                libm: model.libm,
-            },
-            &by_x,
-        ),
-        (
-            FnSpec {
-                name: "control_jacobian",
-                doc: docs(&["∂u/∂x of `control` (eq. 33), with x_ref and S held fixed."]),
-                args: vec![
-                    ("p", p_ty.clone()),
-                    ("x", x_ty.clone()),
-                    ("x_ref", x_ty.clone()),
-                    ("s", s_ty.clone()),
-                ],
-                ret: mat(quote!(DOF), quote!(STATE)),
-                shape: Shape::Matrix(sys.control_jacobian.clone()),
-                libm: model.libm,
-            },
-            &by_x,
-        ),
-    ];
     let mut fns: Vec<EmittedFn> = Vec::new();
-    let jacobian_fns = [
-        "riccati_jacobian_s",
-        "riccati_jacobian_x",
-        "dynamics_jacobian",
-        "control_jacobian",
-    ];
-    for (spec, map) in specs {
-        if !model.jacobians && jacobian_fns.contains(&spec.name) {
+    for def in FUNCTIONS {
+        if !model.jacobians && def.jacobian {
             continue;
         }
-        crate::progress::stage(&model.name, &format!("emitting `{}`", spec.name));
-        let split = jacobian_fns.contains(&spec.name)
+        crate::progress::stage(&model.name, &format!("emitting `{}`", def.name));
+        let (spec, map) = spec_for(def, &eqs, &vectors).unwrap_or_else(|e| panic!("{e}"));
+        let split = def.jacobian
             && matches!(spec.shape, Shape::Matrix(_))
             && codegen::op_estimate(ctx, &spec.shape.ids()) > model.split_above;
         fns.push(if split {
@@ -547,6 +553,7 @@ pub fn generate(model: &mut Model, dy: &Dynamics) -> Module {
     let q_full = weight_rows(&model.q_weight, "q_weight", ns);
     let r_full = weight_rows(&model.r_weight, "r_weight", n);
     let joint_name_lits = model.joint_names.iter().map(|n| Literal::string(n));
+    let pack_doc = format!(" Packs a symmetric matrix: {}.", s_order(ns));
     let (dof, ns_lit, nr_lit) = (idx(n), idx(ns), idx(nr));
     let zero = lit(0.0);
     let _ = &zero;
@@ -592,7 +599,7 @@ pub fn generate(model: &mut Model, dy: &Dynamics) -> Module {
             (#q_full, #r_full)
         }
 
-        /// Packs a symmetric matrix as its row-major upper triangle (S11, S12, …, the order of eq. 32).
+        #[doc = #pack_doc]
         pub fn pack(s: &[[f64; STATE]; STATE]) -> [f64; RICCATI] {
             [#(#pack_items),*]
         }
@@ -688,5 +695,61 @@ impl Module {
             "// @generated by `cargo xtask generate` from {source}. Do not edit by hand.\n{}",
             prettyplease::unparse(&file)
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const PLANAR1: &str = r#"
+        derive_riccati::arm! {
+            name: point_mass,
+            joints: [q1],
+            params: { m: 2.0 },
+            mass: [[m]],
+            gravity: [0],
+            q_weight: [1, 1],
+            r_weight: [0.5],
+        }
+    "#;
+
+    /// Every listed function is emitted, in the list's order, and a listed
+    /// function without equations is refused with a message that names it
+    /// and says where its equations go.
+    #[test]
+    fn the_list_is_what_is_emitted_and_a_function_without_equations_is_named() {
+        let (mut model, dy) = crate::dynamics_from_file(PLANAR1).unwrap().remove(0);
+        let module = generate(&mut model, &dy);
+        let emitted: Vec<&str> = module.stats.iter().map(|(n, _)| n.as_str()).collect();
+        let listed: Vec<&str> = FUNCTIONS.iter().map(|f| f.name).collect();
+        assert_eq!(emitted, listed);
+
+        let sys = System::build(&mut model, &dy);
+        let empty = HashMap::new();
+        let vectors = Vectors {
+            by_q: &empty,
+            by_qv: &empty,
+            by_x: &empty,
+        };
+        let eqs = Equations {
+            model: &model,
+            dy: &dy,
+            sys: &sys,
+            coriolis_v: Vec::new(),
+            mass_v: Vec::new(),
+        };
+        let unlisted = FunctionDef {
+            name: "jerk_matrix",
+            ..FUNCTIONS[0]
+        };
+        let err = spec_for(&unlisted, &eqs, &vectors).err().expect("refused");
+        assert!(
+            err.contains("`jerk_matrix`") && err.contains("Equations::of"),
+            "{err}"
+        );
+        for def in FUNCTIONS {
+            assert!(spec_for(def, &eqs, &vectors).is_ok(), "{}", def.name);
+        }
     }
 }

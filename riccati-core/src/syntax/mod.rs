@@ -104,7 +104,7 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
         .keyword(
             "math",
             &["std", "libm"],
-            "`std` (x.sin()) or `libm` (libm::sin(x), for no_std)",
+            "the math mode (`std`: x.sin(); `libm`: libm::sin(x), for no_std)",
             false,
             &mut errs,
         )

@@ -1,0 +1,347 @@
+//! The one list of the functions every generated module has.
+//!
+//! Everything else is derived from [`FUNCTIONS`]: the signatures the emitter
+//! writes, `generated/src/function.rs` (the `Function` enum and the
+//! `impl_arm!` macro of the slice-based view, written by `cargo xtask
+//! generate`), the `functions` field of the JSON export that
+//! `tests/casadi/verify.py` and `codegen.py` read, and the benchmark's list.
+//! Adding a function is one entry here plus its equations in
+//! [`super::emission`]; a listed function without them stops generation
+//! with a message naming it.
+
+use std::fmt::Write as _;
+
+/// A size of the generated module.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Dim {
+    /// `DOF`, the joints.
+    Dof,
+    /// `STATE`, 2·DOF.
+    State,
+    /// `RICCATI`, the packed entries of S.
+    Riccati,
+}
+
+impl Dim {
+    /// The constant's name in the generated module.
+    pub fn name(self) -> &'static str {
+        match self {
+            Dim::Dof => "DOF",
+            Dim::State => "STATE",
+            Dim::Riccati => "RICCATI",
+        }
+    }
+}
+
+/// One argument: its name and length (`p: &Params` is every function's first).
+#[derive(Clone, Copy, Debug)]
+pub struct Arg {
+    /// The argument's name.
+    pub name: &'static str,
+    /// `&[f64; len]`.
+    pub len: Dim,
+}
+
+/// One returned array: `[f64; rows]` when `cols` is `None`, else `[[f64; cols]; rows]`.
+#[derive(Clone, Copy, Debug)]
+pub struct Output {
+    /// The part's name in a pair (`A` of `state_matrices`), empty for a single result.
+    pub part: &'static str,
+    /// Rows (the length of a vector).
+    pub rows: Dim,
+    /// Columns of a matrix.
+    pub cols: Option<Dim>,
+}
+
+/// One generated function.
+#[derive(Clone, Copy, Debug)]
+pub struct FunctionDef {
+    /// The function's name.
+    pub name: &'static str,
+    /// Its arguments after `p: &Params`.
+    pub args: &'static [Arg],
+    /// Its result: one array, or a pair of them.
+    pub outputs: &'static [Output],
+    /// Whether it is a Jacobian (absent with `jacobians: false`).
+    pub jacobian: bool,
+    /// Whether `cargo xtask bench` times it against CasADi's C.
+    pub benchmarked: bool,
+}
+
+const fn arg(name: &'static str, len: Dim) -> Arg {
+    Arg { name, len }
+}
+
+const fn vector(rows: Dim) -> Output {
+    Output {
+        part: "",
+        rows,
+        cols: None,
+    }
+}
+
+const fn matrix(part: &'static str, rows: Dim, cols: Dim) -> Output {
+    Output {
+        part,
+        rows,
+        cols: Some(cols),
+    }
+}
+
+const fn function(
+    name: &'static str,
+    args: &'static [Arg],
+    outputs: &'static [Output],
+    jacobian: bool,
+    benchmarked: bool,
+) -> FunctionDef {
+    FunctionDef {
+        name,
+        args,
+        outputs,
+        jacobian,
+        benchmarked,
+    }
+}
+
+use Dim::{Dof, Riccati, State};
+
+const Q: Arg = arg("q", Dof);
+const DQ: Arg = arg("dq", Dof);
+const V: Arg = arg("v", Dof);
+const X: Arg = arg("x", State);
+const U: Arg = arg("u", Dof);
+const X_REF: Arg = arg("x_ref", State);
+const S: Arg = arg("s", Riccati);
+
+/// Every generated function, in the order of the module.
+pub const FUNCTIONS: &[FunctionDef] = &[
+    function("mass_matrix", &[Q], &[matrix("", Dof, Dof)], false, false),
+    function(
+        "coriolis_matrix",
+        &[Q, DQ],
+        &[matrix("", Dof, Dof)],
+        false,
+        false,
+    ),
+    function("gravity", &[Q], &[vector(Dof)], false, false),
+    function("coriolis_times", &[Q, DQ, V], &[vector(Dof)], false, false),
+    function("mass_times", &[Q, V], &[vector(Dof)], false, false),
+    function(
+        "state_matrices",
+        &[X],
+        &[matrix("A", State, State), matrix("B", State, Dof)],
+        false,
+        false,
+    ),
+    function("dynamics", &[X, U], &[vector(State)], false, true),
+    function("riccati_rhs", &[X, S], &[vector(Riccati)], false, true),
+    function("control", &[X, X_REF, S], &[vector(Dof)], false, true),
+    function(
+        "riccati_jacobian_s",
+        &[X, S],
+        &[matrix("", Riccati, Riccati)],
+        true,
+        true,
+    ),
+    function(
+        "riccati_jacobian_x",
+        &[X, S],
+        &[matrix("", Riccati, State)],
+        true,
+        false,
+    ),
+    function(
+        "dynamics_jacobian",
+        &[X, U],
+        &[matrix("x", State, State), matrix("u", State, Dof)],
+        true,
+        false,
+    ),
+    function(
+        "control_jacobian",
+        &[X, X_REF, S],
+        &[matrix("", Dof, State)],
+        true,
+        false,
+    ),
+];
+
+impl FunctionDef {
+    /// The name of one output in reports and exports: the function's name,
+    /// or `name.part` for a part of a pair.
+    pub fn output_name(&self, o: &Output) -> String {
+        if o.part.is_empty() {
+            self.name.to_string()
+        } else {
+            format!("{}.{}", self.name, o.part)
+        }
+    }
+}
+
+/// The list as a JSON array (for the CasADi scripts), leaving out the
+/// Jacobians when `jacobians` is false.
+pub fn to_json(jacobians: bool) -> String {
+    let mut out = String::from("[");
+    for (k, f) in FUNCTIONS
+        .iter()
+        .filter(|f| jacobians || !f.jacobian)
+        .enumerate()
+    {
+        let args: Vec<String> = f.args.iter().map(|a| format!("\"{}\"", a.name)).collect();
+        let outs: Vec<String> = f
+            .outputs
+            .iter()
+            .map(|o| format!("\"{}\"", f.output_name(o)))
+            .collect();
+        let _ = write!(
+            out,
+            "{}{{\"name\": \"{}\", \"args\": [{}], \"outputs\": [{}], \"jacobian\": {}, \"benchmarked\": {}}}",
+            if k == 0 { "" } else { ", " },
+            f.name,
+            args.join(", "),
+            outs.join(", "),
+            f.jacobian,
+            f.benchmarked
+        );
+    }
+    out.push(']');
+    out
+}
+
+fn camel(s: &str) -> String {
+    s.split(['_', '.'])
+        .map(|w| {
+            let mut c = w.chars();
+            c.next()
+                .map_or(String::new(), |f| f.to_uppercase().chain(c).collect())
+        })
+        .collect()
+}
+
+/// `generated/src/function.rs`: the `Function` enum of the slice-based view
+/// (one variant per output) and the `impl_arm!` macro that dispatches it.
+pub fn view_source() -> String {
+    let mut variants = String::new();
+    let mut all = String::new();
+    let mut names = String::new();
+    let mut jac = Vec::new();
+    let mut arms = String::new();
+    let mut count = 0;
+    for f in FUNCTIONS {
+        let call_args: Vec<String> = f
+            .args
+            .iter()
+            .map(|a| match a.name {
+                "q" | "dq" | "x" => a.name.to_string(),
+                "v" => "u()?".to_string(),
+                other => format!("{other}()?"),
+            })
+            .collect();
+        for (k, o) in f.outputs.iter().enumerate() {
+            let v = camel(&f.output_name(o));
+            count += 1;
+            let _ = writeln!(variants, "    /// `{}`", f.output_name(o));
+            let _ = writeln!(variants, "    {v},");
+            let _ = writeln!(all, "        Function::{v},");
+            let _ = writeln!(
+                names,
+                "            Function::{v} => \"{}\",",
+                f.output_name(o)
+            );
+            if f.jacobian {
+                jac.push(format!("Function::{v}"));
+            }
+            let call = format!("m::{}(p, {})", f.name, call_args.join(", "));
+            let value = match (f.outputs.len() > 1, o.cols.is_some()) {
+                (true, _) => format!("flatten(&{call}.{k})"),
+                (false, true) => format!("flatten(&{call})"),
+                (false, false) => format!("{call}.to_vec()"),
+            };
+            let value = if f.jacobian {
+                format!("$crate::impl_arm!(@jac $jac, {value})")
+            } else {
+                value
+            };
+            let _ = writeln!(arms, "                    Function::{v} => {value},");
+        }
+    }
+    format!(
+        r#"// @generated by `cargo xtask generate` from riccati_core::emit::functions::FUNCTIONS. Do not edit by hand.
+//! The generated functions as seen by the slice-based view: one
+//! [`Function`] per output (matrices are flattened row-major), and
+//! [`impl_arm!`](crate::impl_arm) which dispatches them to a module.
+
+/// A generated function's output.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Function {{
+{variants}}}
+
+impl Function {{
+    /// Every output of every function, in the order of the module.
+    pub const ALL: [Function; {count}] = [
+{all}    ];
+
+    /// Whether this is one of the Jacobian functions (absent with `jacobians: false`).
+    pub fn is_jacobian(self) -> bool {{
+        matches!(
+            self,
+            {jac}
+        )
+    }}
+
+    /// The name used in reports (`state_matrices.A` for a part of a pair).
+    pub fn name(self) -> &'static str {{
+        match self {{
+{names}        }}
+    }}
+}}
+
+/// Implements [`Arm`](crate::arm::Arm) for a generated module:
+/// `impl_arm!(Cylindrical, cylindrical, true);` (the last argument: whether
+/// it has the Jacobian functions).
+#[macro_export]
+macro_rules! impl_arm {{
+    (@jac true, $e:expr) => {{
+        $e
+    }};
+    (@jac false, $e:expr) => {{
+        return None
+    }};
+    ($ty:ident, $m:ident) => {{
+        $crate::impl_arm!($ty, $m, true);
+    }};
+    ($ty:ident, $m:ident, $jac:tt) => {{
+        #[doc = concat!("`crate::", stringify!($m), "` as an [`Arm`](crate::arm::Arm).")]
+        pub struct $ty;
+
+        impl $crate::arm::Arm for $ty {{
+            const NAME: &'static str = stringify!($m);
+            const DOF: usize = $crate::$m::DOF;
+            const STATE: usize = $crate::$m::STATE;
+            const RICCATI: usize = $crate::$m::RICCATI;
+            type Params = $crate::$m::Params;
+
+            fn eval(
+                p: &Self::Params,
+                f: $crate::arm::Function,
+                i: &$crate::arm::Inputs<'_>,
+            ) -> Option<Vec<f64>> {{
+                use $crate::arm::{{flatten, Function}};
+                use $crate::$m as m;
+                let x: &[f64; m::STATE] = i.x.try_into().ok()?;
+                let q: &[f64; m::DOF] = i.x.get(..m::DOF)?.try_into().ok()?;
+                let dq: &[f64; m::DOF] = i.x.get(m::DOF..)?.try_into().ok()?;
+                let x_ref = || -> Option<&[f64; m::STATE]> {{ i.x_ref.try_into().ok() }};
+                let u = || -> Option<&[f64; m::DOF]> {{ i.u.try_into().ok() }};
+                let s = || -> Option<&[f64; m::RICCATI]> {{ i.s.try_into().ok() }};
+                Some(match f {{
+{arms}                }})
+            }}
+        }}
+    }};
+}}
+"#,
+        jac = jac.join("\n                | ")
+    )
+}
