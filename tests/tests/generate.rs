@@ -59,6 +59,7 @@ fn same_input_byte_identical_output() {
 }
 
 #[test]
+#[allow(clippy::needless_range_loop)]
 fn christoffel_derives_exactly_the_coriolis_of_eq_28() {
     let text = model_text("cylindrical.rs");
     let start = text.find("    coriolis:").unwrap();

@@ -1021,3 +1021,30 @@ pub fn compare_model(name: &str, hand: Option<&Path>) -> Result<Comparison, Task
     crate::write_atomic(&out.join(format!("{name}.md")), &cmp.render())?;
     Ok(cmp)
 }
+
+/// Compares the arm of a model file anywhere (`compare --model FILE --hand
+/// FILE`): the file's one arm, or of several the one the hand file's
+/// `model:` line names. The report goes to target/compare/NAME.md.
+pub fn compare_file(model_file: &Path, hand_file: &Path) -> Result<Comparison, TaskError> {
+    let label = model_file.display().to_string();
+    let text = crate::read_text(model_file, &label)?;
+    let mut models =
+        riccati_core::models_from_file(&text).map_err(|e| TaskError::BadInput(e.render(&label)))?;
+    let hand_label = hand_file.display().to_string();
+    let hand_text = crate::read_text(hand_file, &hand_label)?;
+    let wanted = hand_text.lines().find_map(|l| {
+        l.trim()
+            .strip_prefix("model:")
+            .map(|n| n.trim().to_string())
+    });
+    let k = match &wanted {
+        Some(w) => models.iter().position(|m| m.name == *w).unwrap_or(0),
+        None => 0,
+    };
+    let model = models.swap_remove(k);
+    let name = model.name.clone();
+    let cmp = compare(model, &hand_text, &hand_label)?;
+    let out = crate::workspace_root().join("target/compare");
+    crate::write_atomic(&out.join(format!("{name}.md")), &cmp.render())?;
+    Ok(cmp)
+}

@@ -3,75 +3,159 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use clap::{Parser, Subcommand, ValueEnum};
 use xtask::{generate_model_file, generate_workspace, TaskError};
 
-const USAGE: &str = "\
-usage:
-  cargo xtask bench                                     generated Rust vs nalgebra vs CasADi C -> target/bench/report.md
-  cargo xtask reproduce                                 the paper's Section 5 experiment -> target/reproduce/report.md
-  cargo xtask simulate --model NAME --controller NAME [--t-end T] [--s0 care|identity] [--x0 ..] [--ref 'e1; e2; ..']
-  cargo xtask simulate --model NAME --rate HZ [--mode flow|sdre|discrete] [--feedforward on|off] [--torque-limit a,b,..]
-                                                        the fixed-rate tracker, sampled with zero-order hold
-  cargo xtask test                                      run every test (what CI runs)
-  cargo xtask verify [--model NAME]                     CasADi cross-check of the generated code
-  cargo xtask compare NAME [--hand FILE]                generated equations vs a hand derivation
-  cargo xtask import-urdf FILE [--tip LINK] [--name NAME] --out arm-models/src/NAME.rs
-                                                        an arm file (kinematics block) from a URDF's serial chain
-  cargo xtask generate [--check]                        regenerate generated/src from arm-models/src
-  cargo xtask generate --model FILE --out DIR [--check] [--math libm|std]
-                                                        generate DIR/<name>.rs for each arm! block in FILE
-                                                        (--math libm: libm::sin(x) instead of x.sin(), for no_std)
+/// The workspace's tasks. Invalid model text exits with code 2 and
+/// `file:line:col: message` lines; a stale `--check` exits with code 1.
+#[derive(Parser)]
+#[command(name = "cargo xtask", bin_name = "cargo xtask")]
+struct Cli {
+    #[command(subcommand)]
+    task: Task,
+}
 
---check writes nothing and fails (exit 1), naming the stale files, when the output would differ.
-Invalid model text exits with code 2 and `file:line:col: message` lines.";
+#[derive(Clone, Copy, ValueEnum)]
+enum Math {
+    /// `x.sin()`: std's methods
+    Std,
+    /// `libm::sin(x)`: for `#![no_std]` crates
+    Libm,
+}
 
-fn run(args: &[String]) -> Result<(), TaskError> {
-    let Some(cmd) = args.first() else {
-        return Err(TaskError::Other(USAGE.into()));
-    };
-    match cmd.as_str() {
-        "generate" => {
-            let mut check = false;
-            let mut model = None;
-            let mut out = None;
-            let mut libm = None;
-            let mut it = args[1..].iter();
-            while let Some(a) = it.next() {
-                match a.as_str() {
-                    "--check" => check = true,
-                    "--model" => model = it.next().map(PathBuf::from),
-                    "--out" => out = it.next().map(PathBuf::from),
-                    "--math" => {
-                        libm = match it.next().map(String::as_str) {
-                            Some("libm") => Some(true),
-                            Some("std") => Some(false),
-                            _ => {
-                                return Err(TaskError::BadInput(
-                                    "--math: expected `libm` or `std`".into(),
-                                ))
-                            }
-                        }
-                    }
-                    other => {
-                        return Err(TaskError::Other(format!(
-                            "unknown argument `{other}`\n{USAGE}"
-                        )))
-                    }
-                }
-            }
+#[derive(Subcommand)]
+enum Task {
+    /// Regenerate generated/src from arm-models/src, or one file's arms into a directory.
+    #[command(
+        after_help = "Examples:\n  cargo xtask generate\n  cargo xtask generate --check\n  cargo xtask generate --model my_arm.rs --out src/ --math libm"
+    )]
+    Generate {
+        /// Write nothing; fail (exit 1) naming the stale files when the output would differ.
+        #[arg(long)]
+        check: bool,
+        /// A file of `arm! { .. }` blocks to generate (with --out) instead of the workspace's.
+        #[arg(long, value_name = "FILE", requires = "out")]
+        model: Option<PathBuf>,
+        /// The directory that receives `<name>.rs` for each block of --model.
+        #[arg(long, value_name = "DIR", requires = "model")]
+        out: Option<PathBuf>,
+        /// Elementary functions as std methods or libm calls (with --model; overrides `math:`).
+        #[arg(long, value_enum, requires = "model")]
+        math: Option<Math>,
+    },
+    /// Run every test: what CI runs.
+    #[command(after_help = "Example:\n  cargo xtask test")]
+    Test,
+    /// CasADi cross-check of the generated code (and the Pinocchio oracle).
+    #[command(
+        after_help = "Examples:\n  cargo xtask verify\n  cargo xtask verify --model cylindrical"
+    )]
+    Verify {
+        /// Check one model of arm-models/src only.
+        #[arg(long, value_name = "NAME")]
+        model: Option<String>,
+    },
+    /// Generated equations against a hand derivation (`.hand` file).
+    #[command(
+        after_help = "Examples:\n  cargo xtask compare cylindrical\n  cargo xtask compare --model my_arm.rs --hand my_arm.hand"
+    )]
+    Compare {
+        /// A model of arm-models/src (its hand file is arm-models/hand/NAME.hand).
+        #[arg(required_unless_present = "model", conflicts_with = "model")]
+        name: Option<String>,
+        /// A model file outside the workspace (its one arm is compared; needs --hand).
+        #[arg(long, value_name = "FILE", requires = "hand")]
+        model: Option<PathBuf>,
+        /// The hand derivation to compare against.
+        #[arg(long, value_name = "FILE")]
+        hand: Option<PathBuf>,
+    },
+    /// An arm file (kinematics block) from a URDF's serial chain.
+    #[command(
+        name = "import-urdf",
+        after_help = "Example:\n  cargo xtask import-urdf panda.urdf --tip panda_link8 --out arm-models/src/panda.rs"
+    )]
+    ImportUrdf {
+        /// The URDF file.
+        file: String,
+        /// The last link of the chain (default: the unique tip).
+        #[arg(long, value_name = "LINK")]
+        tip: Option<String>,
+        /// The arm's name (default: the --out file's stem).
+        #[arg(long)]
+        name: Option<String>,
+        /// Angles within this many radians of a multiple of π/2 are written exactly.
+        #[arg(long, value_name = "RAD")]
+        snap_tol: Option<String>,
+        /// The arm file to write.
+        #[arg(long, value_name = "FILE")]
+        out: String,
+    },
+    /// The paper's Section 5 experiment -> target/reproduce/report.md.
+    #[command(after_help = "Example:\n  cargo xtask reproduce")]
+    Reproduce,
+    /// One closed-loop run of any model (the fixed-rate tracker with --rate).
+    #[command(
+        after_help = "Examples:\n  cargo xtask simulate --model cylindrical --controller sdre --t-end 5\n  cargo xtask simulate --model panda --rate 1000 --mode discrete --torque-limit 87,87,87,87,12,12,12"
+    )]
+    Simulate {
+        /// The model (a registered arm).
+        #[arg(long)]
+        model: String,
+        /// paper, paper-identity, flow, sdre, pid or tracker.
+        #[arg(long)]
+        controller: Option<String>,
+        /// End time in seconds.
+        #[arg(long, value_name = "T")]
+        t_end: Option<String>,
+        /// The integrator's relative tolerance.
+        #[arg(long)]
+        rtol: Option<String>,
+        /// Initial S: care, identity or packed numbers a,b,...
+        #[arg(long)]
+        s0: Option<String>,
+        /// Initial state, comma-separated.
+        #[arg(long)]
+        x0: Option<String>,
+        /// Reference: one expression of t per state, `;`-separated.
+        #[arg(long = "ref", value_name = "EXPRS")]
+        reference: Option<String>,
+        /// Tracker ticks per second (runs the sampled-data tracker).
+        #[arg(long, value_name = "HZ")]
+        rate: Option<String>,
+        /// Tracker mode: flow, sdre or discrete.
+        #[arg(long)]
+        mode: Option<String>,
+        /// Reference feedforward of the tracker: on or off.
+        #[arg(long)]
+        feedforward: Option<String>,
+        /// Symmetric torque limits, one per joint, comma-separated.
+        #[arg(long, value_name = "A,B,..")]
+        torque_limit: Option<String>,
+        /// Output directory.
+        #[arg(long, value_name = "DIR")]
+        out: Option<String>,
+    },
+    /// Generated Rust vs nalgebra vs CasADi C -> target/bench/report.md and docs/benchmarks.md.
+    #[command(after_help = "Example:\n  cargo xtask bench")]
+    Bench,
+    /// Prepare the benchmark's models (run by `bench` in a release build).
+    #[command(name = "bench-prepare", hide = true)]
+    BenchPrepare,
+}
+
+fn run(task: Task) -> Result<(), TaskError> {
+    match task {
+        Task::Generate {
+            check,
+            model,
+            out,
+            math,
+        } => {
+            let libm = math.map(|m| matches!(m, Math::Libm));
             let generated = match (model, out) {
-                (None, None) if libm.is_some() => {
-                    return Err(TaskError::BadInput(
-                        "--math applies with --model FILE --out DIR (the workspace's models set `math:` in their blocks)".into(),
-                    ))
-                }
-                (None, None) => generate_workspace(check)?,
                 (Some(m), Some(o)) => generate_model_file(&m, &o, check, libm)?,
-                _ => {
-                    return Err(TaskError::Other(format!(
-                        "--model and --out go together\n{USAGE}"
-                    )))
-                }
+                _ => generate_workspace(check)?,
             };
             for g in generated.iter().filter(|g| !g.module.name.is_empty()) {
                 print!("{}", g.summary());
@@ -81,39 +165,74 @@ fn run(args: &[String]) -> Result<(), TaskError> {
             }
             Ok(())
         }
-        "test" => xtask::run_tests(),
-        "import-urdf" => xtask::urdf::run(&args[1..]),
-        "reproduce" => xtask::reproduce(),
-        "bench" => xtask::bench::bench(),
-        "bench-prepare" => xtask::bench::prepare(),
-        "simulate" => xtask::simulate(&args[1..]),
-        "compare" => {
-            let (name, hand) = match args.get(1..).unwrap_or_default() {
-                [name] => (name, None),
-                [name, flag, file] if flag == "--hand" => (name, Some(PathBuf::from(file))),
-                _ => {
-                    return Err(TaskError::Other(format!(
-                        "usage: cargo xtask compare NAME [--hand FILE]\n{USAGE}"
-                    )))
+        Task::Test => xtask::run_tests(),
+        Task::ImportUrdf {
+            file,
+            tip,
+            name,
+            snap_tol,
+            out,
+        } => {
+            let mut args = vec![file, "--out".into(), out];
+            for (flag, v) in [("--tip", tip), ("--name", name), ("--snap-tol", snap_tol)] {
+                if let Some(v) = v {
+                    args.extend([flag.to_string(), v]);
                 }
+            }
+            xtask::urdf::run(&args)
+        }
+        Task::Reproduce => xtask::reproduce(),
+        Task::Bench => xtask::bench::bench(),
+        Task::BenchPrepare => xtask::bench::prepare(),
+        Task::Simulate {
+            model,
+            controller,
+            t_end,
+            rtol,
+            s0,
+            x0,
+            reference,
+            rate,
+            mode,
+            feedforward,
+            torque_limit,
+            out,
+        } => {
+            let mut args = vec!["--model".to_string(), model];
+            let options = [
+                ("--controller", controller),
+                ("--t-end", t_end),
+                ("--rtol", rtol),
+                ("--s0", s0),
+                ("--x0", x0),
+                ("--ref", reference),
+                ("--rate", rate),
+                ("--mode", mode),
+                ("--feedforward", feedforward),
+                ("--torque-limit", torque_limit),
+                ("--out", out),
+            ];
+            for (flag, v) in options {
+                if let Some(v) = v {
+                    args.extend([flag.to_string(), v]);
+                }
+            }
+            xtask::simulate(&args)
+        }
+        Task::Compare { name, model, hand } => {
+            let cmp = match (name, model) {
+                (Some(name), _) => xtask::compare::compare_model(&name, hand.as_deref())?,
+                (None, Some(file)) => {
+                    let hand = hand.expect("clap requires --hand with --model");
+                    xtask::compare::compare_file(&file, &hand)?
+                }
+                (None, None) => unreachable!("clap requires NAME or --model"),
             };
-            let cmp = xtask::compare::compare_model(name, hand.as_deref())?;
             print!("{}", cmp.render());
-            println!("\n(written to target/compare/{name}.md)");
+            println!("\n(written to target/compare/{}.md)", cmp.model);
             Ok(())
         }
-        "verify" => match args.get(1..).unwrap_or_default() {
-            [] => xtask::verify(None),
-            [flag, name] if flag == "--model" => xtask::verify(Some(name)),
-            _ => Err(TaskError::Other(format!(
-                "usage: cargo xtask verify [--model NAME]\n{USAGE}"
-            ))),
-        },
-        "help" | "--help" | "-h" => {
-            println!("{USAGE}");
-            Ok(())
-        }
-        other => Err(TaskError::Other(format!("unknown task `{other}`\n{USAGE}"))),
+        Task::Verify { model } => xtask::verify(model.as_deref()),
     }
 }
 
@@ -134,10 +253,52 @@ fn report_stage(model: &str, stage: &str) {
     *last = Some((model.to_string(), stage.to_string(), now));
 }
 
+/// clap's error as one line: what was wrong, and where the options are listed.
+fn one_line(e: &clap::Error, args: &[String]) -> String {
+    let text = e.to_string();
+    // the message is the first paragraph (clap lists missing arguments on
+    // the lines after the first); usage and tips follow an empty line
+    let first: Vec<&str> = text
+        .lines()
+        .take_while(|l| !l.trim().is_empty())
+        .map(str::trim)
+        .collect();
+    let first = first.join(" ");
+    let first = first.trim_start_matches("error: ");
+    let task = args
+        .iter()
+        .skip(1)
+        .find(|a| !a.starts_with('-'))
+        .filter(|a| {
+            Cli::try_parse_from(["cargo xtask", a.as_str(), "--help"])
+                .is_err_and(|e| e.kind() == clap::error::ErrorKind::DisplayHelp)
+        });
+    match task {
+        Some(t) => format!("{first}; see `cargo xtask {t} --help`"),
+        None => format!("{first}; see `cargo xtask --help`"),
+    }
+}
+
 fn main() -> ExitCode {
     riccati_core::progress::set_reporter(report_stage);
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    match run(&args) {
+    let args: Vec<String> = std::env::args().collect();
+    let cli = match Cli::try_parse_from(&args) {
+        Ok(cli) => cli,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) {
+                print!("{e}");
+                return ExitCode::SUCCESS;
+            }
+            if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
+                eprint!("{e}");
+                return ExitCode::from(2);
+            }
+            eprintln!("{}", one_line(&e, &args));
+            return ExitCode::from(2);
+        }
+    };
+    match run(cli.task) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("{e}");

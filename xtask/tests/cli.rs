@@ -196,8 +196,9 @@ fn usage_errors_are_reported() {
         .args(["generate", "--model", "x.rs"])
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--model and --out go together"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("--out <DIR>"), "{err}");
     let out = xtask()
         .args(["generate", "--model", "/nonexistent.rs", "--out", "/tmp/x"])
         .output()
@@ -543,4 +544,101 @@ fn urdf_names_with_code_payloads_are_refused() {
         assert_eq!(err.trim().lines().count(), 1, "{payload}: {err}");
         assert!(!out.exists());
     }
+}
+
+const TASKS: [&str; 8] = [
+    "generate",
+    "test",
+    "verify",
+    "compare",
+    "import-urdf",
+    "reproduce",
+    "simulate",
+    "bench",
+];
+
+/// Every task answers `--help` with its options and an example, exit 0.
+#[test]
+fn every_task_has_help() {
+    for task in TASKS {
+        let out = xtask().args([task, "--help"]).output().unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert_eq!(out.status.code(), Some(0), "{task}: {text}");
+        assert!(text.contains("Usage: cargo xtask"), "{task}: {text}");
+        assert!(text.contains("Example"), "{task}: {text}");
+        assert!(
+            text.contains(&format!("cargo xtask {task}")),
+            "{task}: {text}"
+        );
+    }
+    let out = xtask().arg("--help").output().unwrap();
+    assert_eq!(out.status.code(), Some(0));
+    for task in TASKS {
+        assert!(
+            String::from_utf8_lossy(&out.stdout).contains(task),
+            "{task}"
+        );
+    }
+}
+
+/// An unknown flag is one line naming it and the help to read, exit 2.
+#[test]
+fn an_unknown_flag_is_one_line_and_exit_2() {
+    for task in TASKS {
+        let out = xtask().args([task, "--no-such-flag"]).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{task}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{task}: {err}");
+        assert!(
+            err.contains("--no-such-flag") && err.contains(&format!("cargo xtask {task} --help")),
+            "{task}: {err}"
+        );
+    }
+    let out = xtask().arg("no-such-task").output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(
+        String::from_utf8_lossy(&out.stderr)
+            .trim_end()
+            .lines()
+            .count(),
+        1
+    );
+}
+
+/// `compare --model FILE --hand FILE` compares an arm outside the workspace.
+#[test]
+fn compare_takes_a_model_file_from_anywhere() {
+    let dir = std::env::temp_dir().join(format!("xtask-compare-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let model = dir.join("my_arm.rs");
+    let hand = dir.join("my_arm.hand");
+    std::fs::copy(root.join("arm-models/src/cylindrical.rs"), &model).unwrap();
+    std::fs::copy(root.join("arm-models/hand/cylindrical.hand"), &hand).unwrap();
+    let out = xtask()
+        .args(["compare", "--model"])
+        .arg(&model)
+        .arg("--hand")
+        .arg(&hand)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let shipped = xtask().args(["compare", "cylindrical"]).output().unwrap();
+    let shipped = String::from_utf8_lossy(&shipped.stdout);
+    // the same verdicts as the workspace's copy of the model
+    let verdicts = |t: &str| -> Vec<String> {
+        t.lines()
+            .filter(|l| l.starts_with('|'))
+            .map(str::to_string)
+            .collect()
+    };
+    assert!(!verdicts(&text).is_empty(), "{text}");
+    assert_eq!(verdicts(&text), verdicts(&shipped));
+    let _ = std::fs::remove_dir_all(&dir);
 }
