@@ -8,7 +8,8 @@
 //! exports it for CasADi, has `tests/casadi/codegen.py` generate C, and
 //! times a release compile of each generated module with rustc. Then the
 //! `bench` crate, built in release, times every function (see its docs).
-//! The report goes to target/bench/report.md and results.json.
+//! The report goes to target/bench/report.md and results.json, and is
+//! committed as docs/benchmarks.md.
 
 use std::fmt::Write as _;
 use std::fs;
@@ -436,6 +437,12 @@ pub fn bench() -> Result<(), TaskError> {
     md.push_str(&String::from_utf8_lossy(&tick.stdout));
     io(fs::write(dir.join("report.md"), &md), &dir)?;
     io(fs::write(dir.join("results.jsonl"), &results), &dir)?;
+    // The committed copy: every benchmark number of the docs comes from here.
+    let docs = format!(
+        "<!-- written by `cargo xtask bench`; do not edit by hand -->\n{}",
+        md.replacen("# ", "# Benchmarks: ", 1)
+    );
+    crate::write_atomic(&crate::workspace_root().join("docs/benchmarks.md"), &docs)?;
     print!("{md}");
     println!("\nreport: {}", dir.join("report.md").display());
     Ok(())
