@@ -465,11 +465,33 @@ pub fn compare(
     let dy: Dynamics = riccati_core::opt::optimize(&mut model)
         .map_err(|e| TaskError::BadInput(e.render(&model.name)))?;
     let sys = System::build(&mut model, &dy);
-    let n = model.dof();
-    let ns = 2 * n;
+    let (mut subst, known) = exact_defaults(&mut model, &sys)?;
+    let hand = Hand::read(&mut model, &sys, &parsed, &known, hand_text, hand_label)?;
+    // Generated side, numeric; x_ref = reference(t).
     let ctx = &mut model.ctx;
+    for (i, &id) in sys.x_ref.iter().enumerate() {
+        if let (Some(s), Some(&r)) = (ctx.as_sym(id), hand.reference.get(i)) {
+            subst.insert(s, r);
+        }
+    }
+    let entries = paired_entries(ctx, &dy, &sys, &hand, &subst, model.q.len());
+    let envs = sample_states(ctx, &model.q, &model.dq, &sys);
+    let rows = judge(ctx, entries, &envs, &sys);
+    Ok(Comparison {
+        model: model.name.clone(),
+        hand_file: hand_label.to_string(),
+        rows,
+    })
+}
 
-    // Generated side: parameters and weights by their exact defaults.
+/// The generated side's parameters and weights by their exact defaults
+/// (symbol → constant), and the names a hand file may use (joints,
+/// velocities, parameters as those constants).
+fn exact_defaults(
+    model: &mut Model,
+    sys: &System,
+) -> Result<(HashMap<Sym, Id>, HashMap<String, Id>), TaskError> {
+    let ctx = &mut model.ctx;
     let mut subst: HashMap<Sym, Id> = HashMap::new();
     for (i, (name, v)) in model.params.iter().enumerate() {
         let c = ctx.num(exact_default(*v, &format!("parameter `{name}`"))?);
@@ -505,291 +527,308 @@ pub fn compare(
             subst[&ctx.as_sym(model.p[i]).expect("param symbol")],
         );
     }
+    Ok((subst, known))
+}
 
-    // Hand side.
-    let mut lets: HashMap<String, Id> = HashMap::new();
-    let mut errs = Vec::new();
-    let mut matrices: HashMap<String, (Vec<Vec<Id>>, usize)> = HashMap::new();
-    let mut riccati: HashMap<usize, (Id, usize)> = HashMap::new();
-    let mut controls: HashMap<usize, (Id, usize)> = HashMap::new();
-    let mut reference_ids = Vec::new();
-    if let Some((refs, line, span)) = &parsed.reference {
-        if refs.len() != ns {
-            errs.push(err_at(
-                hand_label,
-                *line,
-                span_col(*span),
-                format!("reference must have {ns} entries (x_d of the {ns} states)"),
-            ));
-        }
-        for e in refs {
-            let mut r = Resolver {
-                file: hand_label,
-                line: *line,
-                lets: &lets,
-                known: &known,
-                s: &sys.s_packed,
-                state: ns,
-                unknown: None,
-            };
-            match r.lower(ctx, e) {
-                Ok(id) => reference_ids.push(id),
-                Err(e) => errs.push(e),
-            }
-        }
-    }
-    for hl in &parsed.lines {
-        let mut r = Resolver {
-            file: hand_label,
-            line: hl.line,
-            lets: &lets,
-            known: &known,
-            s: &sys.s_packed,
-            state: ns,
-            unknown: None,
+/// The hand derivation, lowered: its matrices, Riccati equations
+/// (solved for their dSij), controls and reference.
+struct Hand {
+    matrices: HashMap<String, (Vec<Vec<Id>>, usize)>,
+    riccati: HashMap<usize, (Id, usize)>,
+    controls: HashMap<usize, (Id, usize)>,
+    reference: Vec<Id>,
+    errs: Vec<String>,
+}
+
+impl Hand {
+    /// Lowers every line of `parsed`; all errors of all lines, then the
+    /// missing entries, are reported together.
+    fn read(
+        model: &mut Model,
+        sys: &System,
+        parsed: &Parsed,
+        known: &HashMap<String, Id>,
+        hand_text: &str,
+        hand_label: &str,
+    ) -> Result<Hand, TaskError> {
+        let n = model.dof();
+        let ns = 2 * n;
+        let ctx = &mut model.ctx;
+        let mut hand = Hand {
+            matrices: HashMap::new(),
+            riccati: HashMap::new(),
+            controls: HashMap::new(),
+            reference: Vec::new(),
+            errs: Vec::new(),
         };
-        match &hl.kind {
-            HandKind::Let(name, e) => match r.lower(ctx, e) {
-                Ok(id) => {
-                    lets.insert(name.clone(), id);
-                }
-                Err(e) => errs.push(e),
-            },
-            HandKind::Matrix(name, v, span) => {
-                let (rows, cols) = match name.as_str() {
-                    "M" | "C" => (n, n),
-                    "G" => (n, 0),
-                    "A" => (ns, ns),
-                    _ => (ns, n),
-                };
-                let shape_err = |what: &str| {
-                    err_at(
-                        hand_label,
-                        hl.line,
-                        span_col(*span),
-                        format!("{name} must be {what} for this model"),
-                    )
-                };
-                let mut m = Vec::new();
-                let list = match v {
-                    Value::List(items, _) if items.len() == rows => items,
-                    _ => {
-                        errs.push(shape_err(&if cols == 0 {
-                            format!("a list of {rows}")
-                        } else {
-                            format!("{rows}×{cols}")
-                        }));
-                        continue;
-                    }
-                };
-                let mut bad = false;
-                for item in list {
-                    let row: Vec<&Expr> = match (item, cols) {
-                        (Value::Expr(e, _), 0) => vec![e],
-                        (Value::List(es, _), c) if c > 0 && es.len() == c => es
-                            .iter()
-                            .filter_map(|x| match x {
-                                Value::Expr(e, _) => Some(e),
-                                _ => None,
-                            })
-                            .collect(),
-                        _ => {
-                            bad = true;
-                            break;
-                        }
-                    };
-                    if row.len() != cols.max(1) {
-                        bad = true;
-                        break;
-                    }
-                    let mut ids = Vec::new();
-                    for e in row {
-                        match r.lower(ctx, e) {
-                            Ok(id) => ids.push(id),
-                            Err(e) => errs.push(e),
-                        }
-                    }
-                    m.push(ids);
-                }
-                if bad {
-                    errs.push(shape_err(&if cols == 0 {
-                        format!("a list of {rows}")
-                    } else {
-                        format!("{rows}×{cols}")
-                    }));
-                    continue;
-                }
-                if matrices.insert(name.clone(), (m, hl.line)).is_some() {
-                    errs.push(err_at(
-                        hand_label,
-                        hl.line,
-                        span_col(*span),
-                        format!("{name} is given twice"),
-                    ));
-                }
-            }
-            HandKind::Control(k, e) => {
-                if *k < 1 || *k > n {
-                    errs.push(err_at(
-                        hand_label,
-                        hl.line,
-                        1,
-                        format!("there is no input u{k}: this model has u1..u{n}"),
-                    ));
-                    continue;
-                }
-                match r.lower(ctx, e) {
-                    Ok(id) => {
-                        if controls.insert(k - 1, (id, hl.line)).is_some() {
-                            errs.push(err_at(
-                                hand_label,
-                                hl.line,
-                                1,
-                                format!("u{k} is given twice"),
-                            ));
-                        }
-                    }
-                    Err(e) => errs.push(e),
-                }
-            }
-            HandKind::Riccati(l, rhs) => {
-                let lo = r.lower(ctx, l);
-                let ro = r.lower(ctx, rhs);
-                let (lo, ro) = match (lo, ro) {
-                    (Ok(a), Ok(b)) => (a, b),
-                    (Err(e), _) | (_, Err(e)) => {
-                        errs.push(e);
-                        continue;
-                    }
-                };
-                let Some(unknown) = r.unknown else {
-                    errs.push(err_at(
-                        hand_label,
-                        hl.line,
-                        1,
-                        "an equation must define u1.., M, C, G, A, B or contain one dSij",
-                    ));
-                    continue;
-                };
-                let eq = ctx.sub(lo, ro);
-                let coef = ctx.diff(eq, unknown);
-                let Some(c) = ctx.as_const(coef).filter(|c| !c.is_zero()) else {
-                    errs.push(err_at(
-                        hand_label,
-                        hl.line,
-                        1,
-                        "dSij must appear linearly with a constant coefficient",
-                    ));
-                    continue;
-                };
-                let zero = ctx.int(0);
-                let rest = ctx.substitute(eq, &HashMap::from([(unknown, zero)]));
-                let neg = ctx.neg(rest);
-                let sdot = ctx.scale(neg, c.recip().expect("non-zero"));
-                let k: usize = ctx.symbol_name(unknown)[2..].parse().expect("dS index");
-                if riccati.insert(k, (sdot, hl.line)).is_some() {
-                    errs.push(err_at(hand_label, hl.line, 1, "this dSij is given twice"));
-                }
+        let mut lets: HashMap<String, Id> = HashMap::new();
+        fn resolver<'a>(
+            file: &'a str,
+            lets: &'a HashMap<String, Id>,
+            known: &'a HashMap<String, Id>,
+            s: &'a [Id],
+            state: usize,
+            line: usize,
+        ) -> Resolver<'a> {
+            Resolver {
+                file,
+                line,
+                lets,
+                known,
+                s,
+                state,
+                unknown: None,
             }
         }
-    }
-    let end = hand_text.lines().count().max(1);
-    // Missing entries are reported only when every line was understood, so a
-    // mistake in a line does not also read as its entry missing.
-    let complete = errs.is_empty();
-    for i in 0..ns {
-        for j in i..ns {
-            let k = packed_index(i, j, ns);
-            if complete && !riccati.contains_key(&k) {
-                errs.push(err_at(
+        if let Some((refs, line, span)) = &parsed.reference {
+            if refs.len() != ns {
+                hand.errs.push(err_at(
                     hand_label,
-                    end,
-                    1,
-                    format!(
-                        "missing entry: no equation for dS{}",
-                        &names::s(i, j, ns)[1..]
-                    ),
+                    *line,
+                    span_col(*span),
+                    format!("reference must have {ns} entries (x_d of the {ns} states)"),
                 ));
             }
+            for e in refs {
+                match resolver(hand_label, &lets, known, &sys.s_packed, ns, *line).lower(ctx, e) {
+                    Ok(id) => hand.reference.push(id),
+                    Err(e) => hand.errs.push(e),
+                }
+            }
         }
-    }
-    for k in 0..n {
-        if complete && !controls.contains_key(&k) {
-            errs.push(err_at(
-                hand_label,
-                end,
-                1,
-                format!("missing entry: no equation for u{}", k + 1),
-            ));
+        for hl in &parsed.lines {
+            let at = |col: usize, msg: String| {
+                if msg.starts_with(hand_label) {
+                    msg
+                } else {
+                    err_at(hand_label, hl.line, col, msg)
+                }
+            };
+            let result = match &hl.kind {
+                HandKind::Let(name, e) => {
+                    let id = resolver(hand_label, &lets, known, &sys.s_packed, ns, hl.line)
+                        .lower(ctx, e);
+                    id.map(|id| {
+                        lets.insert(name.clone(), id);
+                    })
+                }
+                HandKind::Matrix(name, v, span) => {
+                    let mut r = resolver(hand_label, &lets, known, &sys.s_packed, ns, hl.line);
+                    hand.matrix(ctx, &mut r, name, v, n, hl.line)
+                        .map_err(|what| at(span_col(*span), what))
+                }
+                HandKind::Control(k, e) => {
+                    let mut r = resolver(hand_label, &lets, known, &sys.s_packed, ns, hl.line);
+                    hand.control(ctx, &mut r, *k, e, n, hl.line)
+                        .map_err(|e| at(1, e))
+                }
+                HandKind::Riccati(l, rhs) => {
+                    let mut r = resolver(hand_label, &lets, known, &sys.s_packed, ns, hl.line);
+                    hand.equation(ctx, &mut r, l, rhs, hl.line)
+                        .map_err(|e| at(1, e))
+                }
+            };
+            if let Err(e) = result {
+                hand.errs.push(e);
+            }
         }
-    }
-    if !controls.is_empty() && reference_ids.is_empty() && parsed.reference.is_none() {
-        errs.push(err_at(
-            hand_label,
-            end,
-            1,
-            "u needs the reference trajectory: add `reference: [..]`",
-        ));
-    }
-    if let Some(f) = ctx.take_fault() {
-        errs.push(err_at(hand_label, end, 1, f));
-    }
-    if !errs.is_empty() {
-        return Err(TaskError::BadInput(errs.join("\n")));
+        hand.check_complete(ctx, parsed, ns, hand_text, hand_label);
+        if hand.errs.is_empty() {
+            Ok(hand)
+        } else {
+            Err(TaskError::BadInput(hand.errs.join("\n")))
+        }
     }
 
-    // Generated side, numeric; x_ref = reference(t).
-    for (i, &id) in sys.x_ref.iter().enumerate() {
-        if let (Some(s), Some(&r)) = (ctx.as_sym(id), reference_ids.get(i)) {
-            subst.insert(s, r);
+    /// `M`, `C`, `G`, `A` or `B`, checked against the model's shape; the
+    /// error is the message without its location.
+    fn matrix(
+        &mut self,
+        ctx: &mut Ctx,
+        r: &mut Resolver<'_>,
+        name: &str,
+        v: &Value,
+        n: usize,
+        line: usize,
+    ) -> Result<(), String> {
+        let ns = 2 * n;
+        let (rows, cols) = match name {
+            "M" | "C" => (n, n),
+            "G" => (n, 0),
+            "A" => (ns, ns),
+            _ => (ns, n),
+        };
+        let shape_err = || {
+            let what = if cols == 0 {
+                format!("a list of {rows}")
+            } else {
+                format!("{rows}×{cols}")
+            };
+            format!("{name} must be {what} for this model")
+        };
+        let list = match v {
+            Value::List(items, _) if items.len() == rows => items,
+            _ => return Err(shape_err()),
+        };
+        let mut m = Vec::new();
+        for item in list {
+            let row: Vec<&Expr> = match (item, cols) {
+                (Value::Expr(e, _), 0) => vec![e],
+                (Value::List(es, _), c) if c > 0 && es.len() == c => es
+                    .iter()
+                    .filter_map(|x| match x {
+                        Value::Expr(e, _) => Some(e),
+                        _ => None,
+                    })
+                    .collect(),
+                _ => return Err(shape_err()),
+            };
+            if row.len() != cols.max(1) {
+                return Err(shape_err());
+            }
+            let mut ids = Vec::new();
+            for e in row {
+                match r.lower(ctx, e) {
+                    Ok(id) => ids.push(id),
+                    Err(e) => self.errs.push(e),
+                }
+            }
+            m.push(ids);
+        }
+        if self.matrices.insert(name.to_string(), (m, line)).is_some() {
+            return Err(format!("{name} is given twice"));
+        }
+        Ok(())
+    }
+
+    /// `uK = expr`.
+    fn control(
+        &mut self,
+        ctx: &mut Ctx,
+        r: &mut Resolver<'_>,
+        k: usize,
+        e: &Expr,
+        n: usize,
+        line: usize,
+    ) -> Result<(), String> {
+        if k < 1 || k > n {
+            return Err(format!("there is no input u{k}: this model has u1..u{n}"));
+        }
+        let id = r.lower(ctx, e)?;
+        if self.controls.insert(k - 1, (id, line)).is_some() {
+            return Err(format!("u{k} is given twice"));
+        }
+        Ok(())
+    }
+
+    /// `lhs = rhs` holding one dSij linearly: solved for it.
+    fn equation(
+        &mut self,
+        ctx: &mut Ctx,
+        r: &mut Resolver<'_>,
+        l: &Expr,
+        rhs: &Expr,
+        line: usize,
+    ) -> Result<(), String> {
+        let lo = r.lower(ctx, l)?;
+        let ro = r.lower(ctx, rhs)?;
+        let Some(unknown) = r.unknown else {
+            return Err("an equation must define u1.., M, C, G, A, B or contain one dSij".into());
+        };
+        let eq = ctx.sub(lo, ro);
+        let coef = ctx.diff(eq, unknown);
+        let Some(c) = ctx.as_const(coef).filter(|c| !c.is_zero()) else {
+            return Err("dSij must appear linearly with a constant coefficient".into());
+        };
+        let zero = ctx.int(0);
+        let rest = ctx.substitute(eq, &HashMap::from([(unknown, zero)]));
+        let neg = ctx.neg(rest);
+        let sdot = ctx.scale(neg, c.recip().expect("non-zero"));
+        let k: usize = ctx.symbol_name(unknown)[2..].parse().expect("dS index");
+        if self.riccati.insert(k, (sdot, line)).is_some() {
+            return Err("this dSij is given twice".into());
+        }
+        Ok(())
+    }
+
+    /// Missing entries, reported only when every line was understood (so a
+    /// mistake in a line does not also read as its entry missing), and
+    /// exact faults.
+    fn check_complete(
+        &mut self,
+        ctx: &mut Ctx,
+        parsed: &Parsed,
+        ns: usize,
+        hand_text: &str,
+        hand_label: &str,
+    ) {
+        let end = hand_text.lines().count().max(1);
+        let at_end = |msg: String| err_at(hand_label, end, 1, msg);
+        let complete = self.errs.is_empty();
+        for i in 0..ns {
+            for j in i..ns {
+                let k = packed_index(i, j, ns);
+                if complete && !self.riccati.contains_key(&k) {
+                    self.errs.push(at_end(format!(
+                        "missing entry: no equation for dS{}",
+                        &names::s(i, j, ns)[1..]
+                    )));
+                }
+            }
+        }
+        for k in 0..ns / 2 {
+            if complete && !self.controls.contains_key(&k) {
+                self.errs
+                    .push(at_end(format!("missing entry: no equation for u{}", k + 1)));
+            }
+        }
+        if !self.controls.is_empty() && self.reference.is_empty() && parsed.reference.is_none() {
+            self.errs.push(at_end(
+                "u needs the reference trajectory: add `reference: [..]`".into(),
+            ));
+        }
+        if let Some(f) = ctx.take_fault() {
+            self.errs.push(at_end(f));
         }
     }
+}
+
+/// (entry, generated, hand, polynomial in S) for every entry the hand file
+/// gives, the generated side with the parameters and reference substituted.
+fn paired_entries(
+    ctx: &mut Ctx,
+    dy: &Dynamics,
+    sys: &System,
+    hand: &Hand,
+    subst: &HashMap<Sym, Id>,
+    n: usize,
+) -> Vec<(String, Id, Id, bool)> {
+    let ns = 2 * n;
     let gen = |ctx: &mut Ctx, e: Id| {
-        let e = ctx.substitute(e, &subst);
+        let e = ctx.substitute(e, subst);
         ctx.strip_shares(e)
     };
     let mut entries: Vec<(String, Id, Id, bool)> = Vec::new();
+    let gravity: Vec<Vec<Id>> = dy.gravity.iter().map(|&g| vec![g]).collect();
     let order = [
         ("M", &dy.mass),
         ("C", &dy.coriolis),
+        ("G", &gravity),
         ("A", &sys.a),
         ("B", &sys.b),
     ];
-    for (name, m) in [order[0], order[1]] {
-        if let Some((h, _)) = matrices.get(name) {
-            for i in 0..n {
-                for j in 0..n {
-                    entries.push((
-                        format!("{name}{}{}", i + 1, j + 1),
-                        gen(ctx, m[i][j]),
-                        h[i][j],
-                        false,
-                    ));
-                }
-            }
-        }
-    }
-    if let Some((h, _)) = matrices.get("G") {
-        for (i, row) in h.iter().enumerate() {
-            entries.push((
-                format!("G{}", i + 1),
-                gen(ctx, dy.gravity[i]),
-                row[0],
-                false,
-            ));
-        }
-    }
-    for (name, m) in [order[2], order[3]] {
-        if let Some((h, _)) = matrices.get(name) {
-            for (i, row) in m.iter().enumerate() {
-                for (j, &e) in row.iter().enumerate() {
-                    entries.push((
-                        format!("{name}{}{}", i + 1, j + 1),
-                        gen(ctx, e),
-                        h[i][j],
-                        false,
-                    ));
-                }
+    for (name, m) in order {
+        let Some((h, _)) = hand.matrices.get(name) else {
+            continue;
+        };
+        for (i, row) in m.iter().enumerate() {
+            for (j, &e) in row.iter().enumerate() {
+                let label = if name == "G" {
+                    format!("G{}", i + 1)
+                } else {
+                    format!("{name}{}{}", i + 1, j + 1)
+                };
+                entries.push((label, gen(ctx, e), h[i][j], false));
             }
         }
     }
@@ -797,38 +836,33 @@ pub fn compare(
         for j in i..ns {
             let k = packed_index(i, j, ns);
             let label = format!("dS{}", &names::s(i, j, ns)[1..]);
-            entries.push((label, gen(ctx, sys.riccati[k]), riccati[&k].0, true));
+            entries.push((label, gen(ctx, sys.riccati[k]), hand.riccati[&k].0, true));
         }
     }
     for k in 0..n {
         entries.push((
             format!("u{}", k + 1),
             gen(ctx, sys.control[k]),
-            controls[&k].0,
+            hand.controls[&k].0,
             true,
         ));
     }
+    entries
+}
 
-    // Sample states.
+/// [`SAMPLES`] deterministic evaluation environments: q ∈ [0.1, 2.5],
+/// q̇ ∈ [−2, 2], S entries ∈ [−1, 1], t ∈ [0, 20].
+fn sample_states(ctx: &mut Ctx, q: &[Id], dq: &[Id], sys: &System) -> Vec<Vec<f64>> {
     let mut rng = riccati_core::rng::Rng::new(0x2545_F491_4F6C_DD1D);
     let mut uniform = |lo: f64, hi: f64| rng.uniform(lo, hi);
     let t_sym = ctx.symbol("t");
-    let s_syms: Vec<Sym> = sys
-        .s_packed
-        .iter()
-        .map(|&id| ctx.as_sym(id).expect("S symbol"))
-        .collect();
-    let q_syms: Vec<Sym> = model
-        .q
-        .iter()
-        .map(|&id| ctx.as_sym(id).expect("q"))
-        .collect();
-    let dq_syms: Vec<Sym> = model
-        .dq
-        .iter()
-        .map(|&id| ctx.as_sym(id).expect("dq"))
-        .collect();
-    let envs: Vec<Vec<f64>> = (0..SAMPLES)
+    let syms = |ids: &[Id]| -> Vec<Sym> {
+        ids.iter()
+            .map(|&id| ctx.as_sym(id).expect("a symbol"))
+            .collect()
+    };
+    let (s_syms, q_syms, dq_syms) = (syms(&sys.s_packed), syms(q), syms(dq));
+    (0..SAMPLES)
         .map(|_| {
             let mut env = vec![f64::NAN; ctx.symbol_count()];
             for s in &q_syms {
@@ -843,28 +877,36 @@ pub fn compare(
             env[t_sym.index()] = uniform(0.0, 20.0);
             env
         })
-        .collect();
+        .collect()
+}
+
+/// The verdict of every entry; for Ṡ and u (polynomials in S) the worst of
+/// their coefficients', so a wrong small term cannot hide behind large ones.
+fn judge(
+    ctx: &mut Ctx,
+    entries: Vec<(String, Id, Id, bool)>,
+    envs: &[Vec<f64>],
+    sys: &System,
+) -> Vec<Row> {
+    let ns = sys.x_ref.len();
     let s_names: Vec<String> = (0..ns)
         .flat_map(|i| (i..ns).map(move |j| names::s(i, j, ns)))
         .collect();
     let mut rows = Vec::new();
     for (entry, g, h, poly) in entries {
-        let (rel, term) = errors(ctx, g, h, &envs);
+        let (rel, term) = errors(ctx, g, h, envs);
         let mut verdict = Verdict::of(term);
         let mut monomials = Vec::new();
         if poly {
-            // Ṡ and u are polynomials in S: the verdict is the worst of their
-            // coefficients', so a wrong small term cannot hide behind large ones.
             let cg = coefficients(ctx, g, &sys.s_packed, &s_names);
             let ch = coefficients(ctx, h, &sys.s_packed, &s_names);
-            let mut worst = Verdict::Exact;
             for ((mono, a), (_, b)) in cg.into_iter().zip(ch) {
                 if a == b {
                     continue;
                 }
-                let (_, e) = errors(ctx, a, b, &envs);
+                let (_, e) = errors(ctx, a, b, envs);
                 let v = Verdict::of(e);
-                worst = worst.max(v);
+                verdict = verdict.max(v);
                 if v == Verdict::Mismatch {
                     monomials.push(MonomialDiff {
                         monomial: mono,
@@ -873,7 +915,6 @@ pub fn compare(
                     });
                 }
             }
-            verdict = verdict.max(worst);
         }
         rows.push(Row {
             entry,
@@ -885,11 +926,7 @@ pub fn compare(
             monomials,
         });
     }
-    Ok(Comparison {
-        model: model.name.clone(),
-        hand_file: hand_label.to_string(),
-        rows,
-    })
+    rows
 }
 
 impl Comparison {

@@ -662,6 +662,39 @@ pub fn import_with(
 ) -> Result<Imported, TaskError> {
     let mut snapping = Snapping::default();
     let file = urdf_path.display().to_string();
+    let (text, robot) = read_urdf(urdf_path, &file)?;
+    check_joints(&robot, &file, &text)?;
+    let chain = Chain::find(&robot, tip, &file, &text)?;
+    let (bodies, merged_names, locked) = chain.bodies(&robot, &file, &text)?;
+    let origins = chain.origins();
+    let mut params = Params { list: Vec::new() };
+    let links_text = chain.links_text(
+        &bodies,
+        &merged_names,
+        &origins,
+        &mut params,
+        snap_tol,
+        &mut snapping,
+        &file,
+        &text,
+    )?;
+    let urdf_names: Vec<String> = chain.moving.iter().map(|j| j.name.clone()).collect();
+    let source = urdf_path
+        .file_name()
+        .map_or(file.clone(), |f| f.to_string_lossy().to_string());
+    let out = arm_text(&robot, &chain, name, &source, &params, &links_text, &locked);
+    let out = with_bandwidth_r(out, &chain, &file, &text)?;
+    Ok(Imported {
+        text: out,
+        joints: urdf_names,
+        locked,
+        snapping,
+    })
+}
+
+/// The URDF's text, checked as text (UTF-8, XML structure, required
+/// attributes) before urdf-rs parses it, and the parsed robot.
+fn read_urdf(urdf_path: &Path, file: &str) -> Result<(String, urdf_rs::Robot), TaskError> {
     let bytes = std::fs::read(urdf_path)
         .map_err(|e| TaskError::BadInput(format!("{file}: cannot read: {e}")))?;
     let text = match String::from_utf8(bytes) {
@@ -725,6 +758,12 @@ pub fn import_with(
             }
         )));
     }
+    Ok((text, robot))
+}
+
+/// Joint kinds a serial arm can have, the tree structure, and that every
+/// joint names existing links.
+fn check_joints(robot: &urdf_rs::Robot, file: &str, text: &str) -> Result<(), TaskError> {
     for j in &robot.joints {
         let kind = match j.joint_type {
             urdf_rs::JointType::Floating => Some("floating"),
@@ -734,8 +773,8 @@ pub fn import_with(
         };
         if let Some(kind) = kind {
             return Err(bad(
-                &file,
-                &text,
+                file,
+                text,
                 &format!("name=\"{}\"", j.name),
                 format!(
                     "joint `{}` is {kind}; only revolute, continuous, prismatic and fixed joints make a serial arm",
@@ -744,261 +783,333 @@ pub fn import_with(
             ));
         }
     }
-    check_structure(&robot, &file, &text)?;
+    check_structure(robot, file, text)?;
     let link_names: BTreeSet<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
     for j in &robot.joints {
         for l in [&j.parent.link, &j.child.link] {
             if !link_names.contains(l.as_str()) {
                 return Err(bad(
-                    &file,
-                    &text,
+                    file,
+                    text,
                     &format!("name=\"{}\"", j.name),
                     format!("joint `{}` refers to the unknown link {l:?}", j.name),
                 ));
             }
         }
     }
-    let by_child: HashMap<&str, &urdf_rs::Joint> = robot
-        .joints
-        .iter()
-        .map(|j| (j.child.link.as_str(), j))
-        .collect();
-    let mut children: HashMap<&str, Vec<&urdf_rs::Joint>> = HashMap::new();
-    for j in &robot.joints {
-        children.entry(j.parent.link.as_str()).or_default().push(j);
-    }
-    let roots: Vec<&str> = robot
-        .links
-        .iter()
-        .map(|l| l.name.as_str())
-        .filter(|l| !by_child.contains_key(l))
-        .collect();
-    let root = match roots.as_slice() {
-        [r] => *r,
-        _ => {
-            // point at the second root: the first link that nothing attaches
-            let (l, c) = roots
-                .get(1)
-                .map_or((1, 1), |r| locate(&text, &format!("name=\"{r}\"")));
-            return Err(TaskError::BadInput(format!(
-                "{file}:{l}:{c}: the links do not form one tree (roots: {}); attach every link but one by a joint",
-                roots.join(", ")
-            )));
+    Ok(())
+}
+
+/// The serial chain root → tip: the joints on the path, and the moving ones.
+struct Chain<'r> {
+    root: &'r str,
+    tip: String,
+    path: Vec<&'r urdf_rs::Joint>,
+    moving: Vec<&'r urdf_rs::Joint>,
+    children: HashMap<&'r str, Vec<&'r urdf_rs::Joint>>,
+}
+
+impl<'r> Chain<'r> {
+    /// The chain to `tip`, or to the unique tip of the moving joints.
+    fn find(
+        robot: &'r urdf_rs::Robot,
+        tip: Option<&str>,
+        file: &str,
+        text: &str,
+    ) -> Result<Chain<'r>, TaskError> {
+        let link_names: BTreeSet<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
+        let by_child: HashMap<&str, &urdf_rs::Joint> = robot
+            .joints
+            .iter()
+            .map(|j| (j.child.link.as_str(), j))
+            .collect();
+        let mut children: HashMap<&str, Vec<&urdf_rs::Joint>> = HashMap::new();
+        for j in &robot.joints {
+            children.entry(j.parent.link.as_str()).or_default().push(j);
         }
-    };
-    // Whether a link's subtree (with the joint into it) holds a moving joint.
-    fn moving_below(l: &str, children: &HashMap<&str, Vec<&urdf_rs::Joint>>) -> bool {
-        children.get(l).is_some_and(|cs| {
-            cs.iter()
-                .any(|j| is_moving(&j.joint_type) || moving_below(&j.child.link, children))
-        })
-    }
-    let tip: String = match tip {
-        Some(t) => {
-            if !link_names.contains(t) {
+        let roots: Vec<&str> = robot
+            .links
+            .iter()
+            .map(|l| l.name.as_str())
+            .filter(|l| !by_child.contains_key(l))
+            .collect();
+        let root = match roots.as_slice() {
+            [r] => *r,
+            _ => {
+                // point at the second root: the first link that nothing attaches
+                let (l, c) = roots
+                    .get(1)
+                    .map_or((1, 1), |r| locate(text, &format!("name=\"{r}\"")));
                 return Err(TaskError::BadInput(format!(
-                    "import-urdf: --tip `{t}` is not a link of {file}"
+                    "{file}:{l}:{c}: the links do not form one tree (roots: {}); attach every link but one by a joint",
+                    roots.join(", ")
                 )));
             }
-            t.to_string()
+        };
+        // Whether a link's subtree (with the joint into it) holds a moving joint.
+        fn moving_below(l: &str, children: &HashMap<&str, Vec<&urdf_rs::Joint>>) -> bool {
+            children.get(l).is_some_and(|cs| {
+                cs.iter()
+                    .any(|j| is_moving(&j.joint_type) || moving_below(&j.child.link, children))
+            })
         }
-        None => {
-            let mut at = root;
-            loop {
-                let next: Vec<&urdf_rs::Joint> = children
-                    .get(at)
-                    .map(|cs| {
-                        cs.iter()
-                            .copied()
-                            .filter(|j| {
-                                is_moving(&j.joint_type) || moving_below(&j.child.link, &children)
-                            })
-                            .collect()
-                    })
-                    .unwrap_or_default();
-                match next.as_slice() {
-                    [] => break at.to_string(),
-                    [j] => at = j.child.link.as_str(),
-                    [a, b, ..] => {
-                        return Err(bad(
-                            &file,
-                            &text,
-                            &format!("<link name=\"{at}\""),
-                            format!(
-                                "the chain branches at link `{at}`: `{}` and `{}` both lead to moving joints; choose the tip with --tip LINK",
-                                a.child.link, b.child.link
-                            ),
-                        ))
+        let tip: String = match tip {
+            Some(t) => {
+                if !link_names.contains(t) {
+                    return Err(TaskError::BadInput(format!(
+                        "import-urdf: --tip `{t}` is not a link of {file}"
+                    )));
+                }
+                t.to_string()
+            }
+            None => {
+                let mut at = root;
+                loop {
+                    let next: Vec<&urdf_rs::Joint> = children
+                        .get(at)
+                        .map(|cs| {
+                            cs.iter()
+                                .copied()
+                                .filter(|j| {
+                                    is_moving(&j.joint_type)
+                                        || moving_below(&j.child.link, &children)
+                                })
+                                .collect()
+                        })
+                        .unwrap_or_default();
+                    match next.as_slice() {
+                        [] => break at.to_string(),
+                        [j] => at = j.child.link.as_str(),
+                        [a, b, ..] => {
+                            return Err(bad(
+                                file,
+                                text,
+                                &format!("<link name=\"{at}\""),
+                                format!(
+                                    "the chain branches at link `{at}`: `{}` and `{}` both lead to moving joints; choose the tip with --tip LINK",
+                                    a.child.link, b.child.link
+                                ),
+                            ))
+                        }
                     }
                 }
             }
+        };
+        // The path root → tip.
+        let mut path: Vec<&urdf_rs::Joint> = Vec::new();
+        let mut at = tip.as_str();
+        while let Some(j) = by_child.get(at) {
+            path.push(j);
+            at = j.parent.link.as_str();
         }
-    };
-    // The path root → tip.
-    let mut path: Vec<&urdf_rs::Joint> = Vec::new();
-    let mut at = tip.as_str();
-    while let Some(j) = by_child.get(at) {
-        path.push(j);
-        at = j.parent.link.as_str();
+        path.reverse();
+        let moving: Vec<&urdf_rs::Joint> = path
+            .iter()
+            .copied()
+            .filter(|j| is_moving(&j.joint_type))
+            .collect();
+        if moving.is_empty() {
+            let (l, c) = locate(text, &format!("name=\"{tip}\""));
+            return Err(TaskError::BadInput(format!(
+                "{file}:{l}:{c}: no moving joint between the root `{root}` and the tip `{tip}`"
+            )));
+        }
+        Ok(Chain {
+            root,
+            tip,
+            path,
+            moving,
+            children,
+        })
     }
-    path.reverse();
-    let on_path: BTreeSet<&str> = path.iter().map(|j| j.name.as_str()).collect();
-    let moving: Vec<&urdf_rs::Joint> = path
-        .iter()
-        .copied()
-        .filter(|j| is_moving(&j.joint_type))
-        .collect();
-    if moving.is_empty() {
-        let (l, c) = locate(&text, &format!("name=\"{tip}\""));
-        return Err(TaskError::BadInput(format!(
-            "{file}:{l}:{c}: no moving joint between the root `{root}` and the tip `{tip}`"
-        )));
-    }
-    let links_by_name: HashMap<&str, &urdf_rs::Link> =
-        robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
 
-    // Bodies: everything rigidly attached to each moving joint's child link.
-    let mut locked = Vec::new();
-    let mut merged_names: Vec<Vec<String>> = Vec::new();
-    let mut bodies = Vec::new();
-    for (k, j) in moving.iter().enumerate() {
-        let next_moving = moving.get(k + 1).map(|n| n.name.as_str());
-        let mut body = Body::EMPTY;
-        let mut names = Vec::new();
-        let mut stack: Vec<(&str, Tf)> = vec![(j.child.link.as_str(), Tf::ID)];
-        while let Some((l, t)) = stack.pop() {
-            // a link without <inertial> (a tool or flange frame) adds no mass;
-            // only a moving body whose total mass is zero is refused below
-            body = body.merge(&Body::from_inertial(&links_by_name[l].inertial, &t));
-            names.push(l.to_string());
-            for c in children.get(l).into_iter().flatten() {
-                if Some(c.name.as_str()) == next_moving {
-                    continue;
+    /// The rigid body moved by each moving joint (its child link and
+    /// everything fixed to it, merged numerically), the names merged into
+    /// each, and the moving joints off the chain (locked at zero).
+    #[allow(clippy::type_complexity)]
+    fn bodies(
+        &self,
+        robot: &urdf_rs::Robot,
+        file: &str,
+        text: &str,
+    ) -> Result<(Vec<Body>, Vec<Vec<String>>, Vec<String>), TaskError> {
+        let links_by_name: HashMap<&str, &urdf_rs::Link> =
+            robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
+        let on_path: BTreeSet<&str> = self.path.iter().map(|j| j.name.as_str()).collect();
+        let mut locked = Vec::new();
+        let mut merged_names: Vec<Vec<String>> = Vec::new();
+        let mut bodies = Vec::new();
+        for (k, j) in self.moving.iter().enumerate() {
+            let next_moving = self.moving.get(k + 1).map(|n| n.name.as_str());
+            let mut body = Body::EMPTY;
+            let mut names = Vec::new();
+            let mut stack: Vec<(&str, Tf)> = vec![(j.child.link.as_str(), Tf::ID)];
+            while let Some((l, t)) = stack.pop() {
+                // a link without <inertial> (a tool or flange frame) adds no mass;
+                // only a moving body whose total mass is zero is refused below
+                body = body.merge(&Body::from_inertial(&links_by_name[l].inertial, &t));
+                names.push(l.to_string());
+                for c in self.children.get(l).into_iter().flatten() {
+                    if Some(c.name.as_str()) == next_moving {
+                        continue;
+                    }
+                    if on_path.contains(c.name.as_str()) && is_moving(&c.joint_type) {
+                        continue;
+                    }
+                    if is_moving(&c.joint_type) {
+                        locked.push(c.name.clone());
+                    }
+                    // A fixed joint on the path towards the next moving joint is
+                    // part of this body as well.
+                    stack.push((c.child.link.as_str(), t.compose(&Tf::from_pose(&c.origin))));
                 }
-                if on_path.contains(c.name.as_str()) && is_moving(&c.joint_type) {
-                    continue;
-                }
-                if is_moving(&c.joint_type) {
-                    locked.push(c.name.clone());
-                }
-                // A fixed joint on the path towards the next moving joint is
-                // part of this body as well.
-                stack.push((c.child.link.as_str(), t.compose(&Tf::from_pose(&c.origin))));
+            }
+            if body.m <= 0.0 {
+                return Err(bad(
+                    file,
+                    text,
+                    &format!("<link name=\"{}\"", j.child.link),
+                    format!(
+                        "the body moved by joint `{}` (link `{}`) has no mass",
+                        j.name, j.child.link
+                    ),
+                ));
+            }
+            bodies.push(body);
+            merged_names.push(names);
+        }
+        Ok((bodies, merged_names, locked))
+    }
+
+    /// Each moving joint's origin with the fixed joints before it folded
+    /// in, and its rpy as written when nothing was folded.
+    fn origins(&self) -> Vec<(Tf, Option<[f64; 3]>)> {
+        let mut origins = Vec::new();
+        let mut acc = Tf::ID;
+        let mut folded = false;
+        for j in &self.path {
+            let t = acc.compose(&Tf::from_pose(&j.origin));
+            if is_moving(&j.joint_type) {
+                origins.push((t, if folded { None } else { Some(j.origin.rpy.0) }));
+                acc = Tf::ID;
+                folded = false;
+            } else {
+                acc = t;
+                folded = true;
             }
         }
-        if body.m <= 0.0 {
-            return Err(bad(
-                &file,
-                &text,
-                &format!("<link name=\"{}\"", j.child.link),
-                format!(
-                    "the body moved by joint `{}` (link `{}`) has no mass",
-                    j.name, j.child.link
-                ),
-            ));
-        }
-        bodies.push(body);
-        merged_names.push(names);
+        origins
     }
 
-    // Origins: fixed joints before each moving joint fold into its origin.
-    let mut origins = Vec::new();
-    let mut acc = Tf::ID;
-    let mut folded = false;
-    for j in &path {
-        let t = acc.compose(&Tf::from_pose(&j.origin));
-        if is_moving(&j.joint_type) {
-            origins.push((t, if folded { None } else { Some(j.origin.rpy.0) }));
-            acc = Tf::ID;
-            folded = false;
-        } else {
-            acc = t;
-            folded = true;
-        }
-    }
-
-    let mut params = Params { list: Vec::new() };
-    let mut links_text = String::new();
-    for (k, j) in moving.iter().enumerate() {
-        let i = k + 1;
-        let (t, rpy_given) = origins[k];
-        let rpy = rpy_given.unwrap_or_else(|| matrix_rpy(&t.r));
-        let xyz: Vec<String> = ["x", "y", "z"]
+    /// The `links: [..]` entries of the arm file; every non-trivial number
+    /// becomes a parameter of `params`.
+    #[allow(clippy::too_many_arguments)]
+    fn links_text(
+        &self,
+        bodies: &[Body],
+        merged_names: &[Vec<String>],
+        origins: &[(Tf, Option<[f64; 3]>)],
+        params: &mut Params,
+        snap_tol: f64,
+        snapping: &mut Snapping,
+        file: &str,
+        text: &str,
+    ) -> Result<String, TaskError> {
+        let mut links_text = String::new();
+        for (k, j) in self.moving.iter().enumerate() {
+            let i = k + 1;
+            let (t, rpy_given) = origins[k];
+            let rpy = rpy_given.unwrap_or_else(|| matrix_rpy(&t.r));
+            let xyz: Vec<String> = ["x", "y", "z"]
+                .iter()
+                .enumerate()
+                .map(|(a, n)| params.value(format!("o{i}{n}"), t.p[a]))
+                .collect();
+            let rpy_t: Vec<String> = ["roll", "pitch", "yaw"]
+                .iter()
+                .enumerate()
+                .map(|(a, n)| match angle_text(rpy[a], snap_tol, snapping) {
+                    (s, true) => s,
+                    _ => params.value(format!("{n}{i}"), rpy[a]),
+                })
+                .collect();
+            let ax = j.axis.xyz.0;
+            let norm = (ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2]).sqrt();
+            if norm.is_nan() || norm <= 0.0 {
+                return Err(bad(
+                    file,
+                    text,
+                    &format!("name=\"{}\"", j.name),
+                    format!("joint `{}` has a zero axis", j.name),
+                ));
+            }
+            let axis: Vec<String> = ["x", "y", "z"]
+                .iter()
+                .enumerate()
+                .map(|(a, n)| {
+                    let v = ax[a] / norm;
+                    if v == 1.0 || v == -1.0 || v == 0.0 {
+                        format!("{}", v as i64)
+                    } else {
+                        params.value(format!("a{i}{n}"), v)
+                    }
+                })
+                .collect();
+            let b = &bodies[k];
+            let mass = params.value(format!("m{i}"), b.m);
+            let com: Vec<String> = ["x", "y", "z"]
+                .iter()
+                .enumerate()
+                .map(|(a, n)| params.value(format!("c{i}{n}"), clean(b.c[a])))
+                .collect();
+            let inertia: Vec<String> = [
+                ("xx", 0, 0),
+                ("xy", 0, 1),
+                ("xz", 0, 2),
+                ("yy", 1, 1),
+                ("yz", 1, 2),
+                ("zz", 2, 2),
+            ]
             .iter()
-            .enumerate()
-            .map(|(a, n)| params.value(format!("o{i}{n}"), t.p[a]))
+            .map(|(n, r, s)| params.value(format!("i{i}{n}"), clean(b.i[*r][*s])))
             .collect();
-        let rpy_t: Vec<String> = ["roll", "pitch", "yaw"]
-            .iter()
-            .enumerate()
-            .map(|(a, n)| match angle_text(rpy[a], snap_tol, &mut snapping) {
-                (s, true) => s,
-                _ => params.value(format!("{n}{i}"), rpy[a]),
-            })
-            .collect();
-        let ax = j.axis.xyz.0;
-        let norm = (ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2]).sqrt();
-        if norm.is_nan() || norm <= 0.0 {
-            return Err(bad(
-                &file,
-                &text,
-                &format!("name=\"{}\"", j.name),
-                format!("joint `{}` has a zero axis", j.name),
-            ));
-        }
-        let axis: Vec<String> = ["x", "y", "z"]
-            .iter()
-            .enumerate()
-            .map(|(a, n)| {
-                let v = ax[a] / norm;
-                if v == 1.0 || v == -1.0 || v == 0.0 {
-                    format!("{}", v as i64)
-                } else {
-                    params.value(format!("a{i}{n}"), v)
-                }
-            })
-            .collect();
-        let b = &bodies[k];
-        let mass = params.value(format!("m{i}"), b.m);
-        let com: Vec<String> = ["x", "y", "z"]
-            .iter()
-            .enumerate()
-            .map(|(a, n)| params.value(format!("c{i}{n}"), clean(b.c[a])))
-            .collect();
-        let inertia: Vec<String> = [
-            ("xx", 0, 0),
-            ("xy", 0, 1),
-            ("xz", 0, 2),
-            ("yy", 1, 1),
-            ("yz", 1, 2),
-            ("zz", 2, 2),
-        ]
-        .iter()
-        .map(|(n, r, s)| params.value(format!("i{i}{n}"), clean(b.i[*r][*s])))
-        .collect();
-        let kind = if matches!(j.joint_type, urdf_rs::JointType::Prismatic) {
-            "prismatic"
-        } else {
-            "revolute"
-        };
-        let _ = writeln!(
-            links_text,
-            "            // {i}: joint `{}` moves link `{}`{}\n            {{ joint: {kind}, xyz: [{}], rpy: [{}], axis: [{}],\n              mass: {mass}, com: [{}],\n              inertia: [{}] }},",
-            j.name,
-            j.child.link,
-            if merged_names[k].len() > 1 {
-                format!(" (merged: {})", merged_names[k][1..].join(", "))
+            let kind = if matches!(j.joint_type, urdf_rs::JointType::Prismatic) {
+                "prismatic"
             } else {
-                String::new()
-            },
-            xyz.join(", "),
-            rpy_t.join(", "),
-            axis.join(", "),
-            com.join(", "),
-            inertia.join(", "),
-        );
+                "revolute"
+            };
+            let _ = writeln!(
+                links_text,
+                "            // {i}: joint `{}` moves link `{}`{}\n            {{ joint: {kind}, xyz: [{}], rpy: [{}], axis: [{}],\n              mass: {mass}, com: [{}],\n              inertia: [{}] }},",
+                j.name,
+                j.child.link,
+                if merged_names[k].len() > 1 {
+                    format!(" (merged: {})", merged_names[k][1..].join(", "))
+                } else {
+                    String::new()
+                },
+                xyz.join(", "),
+                rpy_t.join(", "),
+                axis.join(", "),
+                com.join(", "),
+                inertia.join(", "),
+            );
+        }
+        Ok(links_text)
     }
-    let n = moving.len();
+}
+
+/// The arm file, with placeholder R weights.
+fn arm_text(
+    robot: &urdf_rs::Robot,
+    chain: &Chain<'_>,
+    name: &str,
+    source: &str,
+    params: &Params,
+    links_text: &str,
+    locked: &[String],
+) -> String {
+    let n = chain.moving.len();
     let joints: Vec<String> = (1..=n).map(|i| format!("q{i}")).collect();
     let mut ptext = String::from("        g: 9.81,\n");
     for (k, v) in &params.list {
@@ -1006,15 +1117,15 @@ pub fn import_with(
     }
     let q_weight: Vec<&str> = (0..n).map(|_| "100").chain((0..n).map(|_| "1")).collect();
     let r_placeholder: Vec<&str> = (0..n).map(|_| "1").collect();
-    let urdf_names: Vec<String> = moving.iter().map(|j| j.name.clone()).collect();
-    let source = urdf_path
-        .file_name()
-        .map_or(file.clone(), |f| f.to_string_lossy().to_string());
+    let urdf_names: Vec<String> = chain.moving.iter().map(|j| j.name.clone()).collect();
     let mut out = format!(
-        "// Imported by `cargo xtask import-urdf {source} --tip {tip}` (do not edit by hand; re-run\n\
-         // the import instead). URDF robot `{}`, chain `{root}` → `{tip}`.\n\
+        "// Imported by `cargo xtask import-urdf {source} --tip {}` (do not edit by hand; re-run\n\
+         // the import instead). URDF robot `{}`, chain `{}` → `{}`.\n\
          // Joints q1..q{n} are the URDF joints {}.\n",
+        chain.tip,
         robot.name,
+        chain.root,
+        chain.tip,
         urdf_names.join(", "),
     );
     if !locked.is_empty() {
@@ -1038,6 +1149,19 @@ pub fn import_with(
         r_placeholder.join(", "),
         n <= 4,
     );
+    out
+}
+
+/// The arm file with its default R: a closed-loop bandwidth of about
+/// [`BANDWIDTH`] rad/s per joint at q = 0.
+fn with_bandwidth_r(
+    out: String,
+    chain: &Chain<'_>,
+    file: &str,
+    text: &str,
+) -> Result<String, TaskError> {
+    let n = chain.moving.len();
+    let r_placeholder: Vec<&str> = (0..n).map(|_| "1").collect();
     // Default R: a closed-loop bandwidth of about BANDWIDTH rad/s per joint at
     // q = 0 for the position weight 100 (double-integrator LQR:
     // ω⁴ = q / (r Mᵢᵢ²)), so light wrist links get small gains instead of
@@ -1058,14 +1182,14 @@ pub fn import_with(
             .nth(1)
             .and_then(|r| r.split_whitespace().next())
             .and_then(|k| k.parse::<usize>().ok())
-            .filter(|&k| k >= 1 && k <= moving.len());
+            .filter(|&k| k >= 1 && k <= chain.moving.len());
         let (l, c, joint) = match pivot {
             Some(k) => {
-                let (l, c) = locate(&text, &format!("name=\"{}\"", moving[k - 1].name));
-                (l, c, format!(" (it shows at joint `{}`: its body may have no mass or inertia that the joint moves)", moving[k - 1].name))
+                let (l, c) = locate(text, &format!("name=\"{}\"", chain.moving[k - 1].name));
+                (l, c, format!(" (it shows at joint `{}`: its body may have no mass or inertia that the joint moves)", chain.moving[k - 1].name))
             }
             None => {
-                let (l, c) = locate(&text, "<robot");
+                let (l, c) = locate(text, "<robot");
                 (l, c, String::new())
             }
         };
@@ -1077,13 +1201,7 @@ pub fn import_with(
         "    // R: closed-loop bandwidth ≈ {BANDWIDTH} rad/s per joint at q = 0, rᵢ = 100 / ({BANDWIDTH}⁴ Mᵢᵢ(0)²).\n    r_weight: [{}],\n",
         r_text.join(", ")
     );
-    let out = out.replacen(&placeholder, &replaced, 1);
-    Ok(Imported {
-        text: out,
-        joints: urdf_names,
-        locked,
-        snapping,
-    })
+    Ok(out.replacen(&placeholder, &replaced, 1))
 }
 
 /// Target closed-loop bandwidth of the default weights, rad/s.
