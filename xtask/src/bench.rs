@@ -440,7 +440,7 @@ pub fn bench() -> Result<(), TaskError> {
     // The committed copy: every benchmark number of the docs comes from here.
     let docs = format!(
         "<!-- written by `cargo xtask bench`; do not edit by hand -->\n{}",
-        md.replacen("# ", "# Benchmarks: ", 1)
+        md.replacen("# Benchmark: ", "# Benchmarks: ", 1)
     );
     crate::write_atomic(&crate::workspace_root().join("docs/benchmarks.md"), &docs)?;
     print!("{md}");

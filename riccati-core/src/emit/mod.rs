@@ -435,8 +435,6 @@ pub fn generate(model: &mut Model, dy: &Dynamics) -> Module {
     let coriolis_v = crate::system::matvec(&mut model.ctx, &dy.coriolis, &v);
     let mass_v = crate::system::matvec(&mut model.ctx, &dy.mass, &v);
     let model = &*model;
-    let n = model.dof();
-    let ns = 2 * n;
     let nr = sys.riccati_len;
     let inputs = Inputs { model, sys: &sys };
     let mut base = HashMap::new();
@@ -490,8 +488,22 @@ pub fn generate(model: &mut Model, dy: &Dynamics) -> Module {
     }
     crate::progress::stage(&model.name, "assembling the module");
     let stats = fns.iter().map(|f| (f.name.clone(), f.ops)).collect();
-    let fn_tokens = fns.iter().map(|f| &f.tokens);
+    let fn_tokens: Vec<&TokenStream> = fns.iter().map(|f| &f.tokens).collect();
+    Module {
+        name: model.name.clone(),
+        docs: module_docs(model),
+        items: module_items(model, nr, &fn_tokens),
+        stats,
+        riccati_len: nr,
+        jacobians: model.jacobians,
+    }
+}
 
+/// The module's items: its constants, `Params`, the functions, the weight
+/// matrices and `pack`/`unpack`.
+fn module_items(model: &Model, nr: usize, fn_tokens: &[&TokenStream]) -> TokenStream {
+    let n = model.dof();
+    let ns = 2 * n;
     // Params
     let fields: Vec<Ident> = model
         .params
@@ -558,7 +570,7 @@ pub fn generate(model: &mut Model, dy: &Dynamics) -> Module {
     let zero = lit(0.0);
     let _ = &zero;
 
-    let items = quote! {
+    quote! {
         /// Degrees of freedom (joints).
         pub const DOF: usize = #dof;
         /// State dimension, 2·DOF: x = [q, q̇].
@@ -608,7 +620,12 @@ pub fn generate(model: &mut Model, dy: &Dynamics) -> Module {
         pub fn unpack(s: &[f64; RICCATI]) -> [[f64; STATE]; STATE] {
             [#(#unpack_rows),*]
         }
-    };
+    }
+}
+
+/// The module's doc lines.
+fn module_docs(model: &Model) -> Vec<String> {
+    let n = model.dof();
     let mut mdocs: Vec<String> = model.docs.clone();
     if !mdocs.is_empty() {
         mdocs.push(String::new());
@@ -641,14 +658,7 @@ pub fn generate(model: &mut Model, dy: &Dynamics) -> Module {
             " Generated with `math: libm`: elementary functions are calls into the `libm` crate, so the module builds in `#![no_std]` crates (add `libm` as a dependency).".into(),
         );
     }
-    Module {
-        name: model.name.clone(),
-        docs: mdocs,
-        items,
-        stats,
-        riccati_len: nr,
-        jacobians: model.jacobians,
-    }
+    mdocs
 }
 
 impl Module {
