@@ -289,21 +289,58 @@ pub fn bench() -> Result<(), TaskError> {
         &dir,
     )?;
     let mut md = String::new();
+    let mut misses = Vec::new();
+    timing_table(&mut md, &mut misses, &results, &prepare, &casadi);
+    generation_table(&mut md, &mut misses, &prepare);
+    let _ = writeln!(md, "\n## Targets\n");
+    if misses.is_empty() {
+        let _ = writeln!(
+            md,
+            "All targets of the performance issue are met in this run."
+        );
+    } else {
+        let _ = writeln!(md, "Missed in this run:\n");
+        for m in &misses {
+            let _ = writeln!(md, "- {m}");
+        }
+    }
+    tick_table(&mut md)?;
+    io(fs::write(dir.join("report.md"), &md), &dir)?;
+    io(fs::write(dir.join("results.jsonl"), &results), &dir)?;
+    // The committed copy: every benchmark number of the docs comes from here.
+    let docs = format!(
+        "<!-- written by `cargo xtask bench`; do not edit by hand -->\n{}",
+        md.replacen("# Benchmark: ", "# Benchmarks: ", 1)
+    );
+    crate::write_atomic(&crate::workspace_root().join("docs/benchmarks.md"), &docs)?;
+    print!("{md}");
+    println!("\nreport: {}", dir.join("report.md").display());
+    Ok(())
+}
+
+/// The per-function table: ours, nalgebra, CasADi's C, their ratios, and
+/// the targets each ratio misses.
+fn timing_table(
+    md: &mut String,
+    misses: &mut Vec<String>,
+    results: &str,
+    prepare: &str,
+    casadi: &str,
+) {
     let _ = writeln!(
-        md,
+        *md,
         "# Benchmark: generated Rust vs dense nalgebra vs CasADi C\n"
     );
     let _ = writeln!(
-        md,
+        *md,
         "Machine: {}. Median ns per call over 31 interleaved rounds of ≈ 5 ms batches per variant (after 0.2 s warm-up each); ratios are medians of the per-round ratios. One run.\n",
         machine()
     );
     let _ = writeln!(
-        md,
+        *md,
         "| model | function | ours ns | nalgebra ns | CasADi C ns | ours/CasADi | ours/nalgebra | our ops | CasADi instr. (arith.) |"
     );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
-    let mut misses = Vec::new();
+    let _ = writeln!(*md, "|---|---|---|---|---|---|---|---|---|");
     for line in results.lines() {
         let (Some(m), Some(f)) = (field(line, "model"), field(line, "function")) else {
             continue;
@@ -334,7 +371,7 @@ pub fn bench() -> Result<(), TaskError> {
             .unwrap_or(ours / cas);
         let rn: Option<f64> = field(line, "ours_over_nalgebra").and_then(|v| v.parse().ok());
         let _ = writeln!(
-            md,
+            *md,
             "| {m} | {f} | {ours:.1} | {} | {cas:.1} | {rc:.2} | {} | {ops} | {ci} |",
             nal.map_or("—".into(), |v| format!("{v:.1}")),
             rn.map_or("—".into(), |v| format!("{v:.3}"))
@@ -353,11 +390,16 @@ pub fn bench() -> Result<(), TaskError> {
             }
         }
     }
+}
+
+/// Generation time, file size and compile time of each module, and the
+/// generator's peak memory.
+fn generation_table(md: &mut String, misses: &mut Vec<String>, prepare: &str) {
     let _ = writeln!(
-        md,
+        *md,
         "\n| model | DOF | generation | file size | release compile of the module |"
     );
-    let _ = writeln!(md, "|---|---|---|---|---|");
+    let _ = writeln!(*md, "|---|---|---|---|---|");
     for l in prepare.lines().filter(|l| field(l, "model").is_some()) {
         let gen: f64 = field(l, "generation_seconds")
             .and_then(|v| v.parse().ok())
@@ -370,7 +412,7 @@ pub fn bench() -> Result<(), TaskError> {
             .unwrap_or(f64::NAN);
         let m = field(l, "model").unwrap_or("?");
         let _ = writeln!(
-            md,
+            *md,
             "| {m} | {} | {gen:.3} s | {:.0} KiB | {comp:.2} s |",
             field(l, "dof").unwrap_or("?"),
             bytes / 1024.0
@@ -389,25 +431,17 @@ pub fn bench() -> Result<(), TaskError> {
         .find_map(|l| field(l, "generator_peak_memory_kib"))
     {
         let _ = writeln!(
-            md,
+            *md,
             "\nGenerator peak memory (all models, one process): {p} KiB."
         );
         if p.parse::<f64>().is_ok_and(|k| k > 1024.0 * 1024.0) {
             misses.push(format!("generator memory {p} KiB > 1 GiB"));
         }
     }
-    let _ = writeln!(md, "\n## Targets\n");
-    if misses.is_empty() {
-        let _ = writeln!(
-            md,
-            "All targets of the performance issue are met in this run."
-        );
-    } else {
-        let _ = writeln!(md, "Missed in this run:\n");
-        for m in &misses {
-            let _ = writeln!(md, "- {m}");
-        }
-    }
+}
+
+/// The tracker's cost per control tick (`riccati-runtime`'s `tick_bench`).
+fn tick_table(md: &mut String) -> Result<(), TaskError> {
     // Cost per control tick of the fixed-rate tracker, same machine and run.
     let tick = crate::cargo_command()
         .args([
@@ -428,22 +462,12 @@ pub fn bench() -> Result<(), TaskError> {
         )));
     }
     let _ = writeln!(
-        md,
+        *md,
         "\n## Cost per control tick (`riccati_runtime::Tracker::step`)\n\n\
          Best of 5 batches, ns per call, each tick at a state moving along a smooth path (dt = 1 ms), \
          beside the arm's `riccati_rhs`; the last column is the flops of one dense solve of the \
          n(2n+1) packed Lyapunov unknowns, for scale.\n"
     );
     md.push_str(&String::from_utf8_lossy(&tick.stdout));
-    io(fs::write(dir.join("report.md"), &md), &dir)?;
-    io(fs::write(dir.join("results.jsonl"), &results), &dir)?;
-    // The committed copy: every benchmark number of the docs comes from here.
-    let docs = format!(
-        "<!-- written by `cargo xtask bench`; do not edit by hand -->\n{}",
-        md.replacen("# Benchmark: ", "# Benchmarks: ", 1)
-    );
-    crate::write_atomic(&crate::workspace_root().join("docs/benchmarks.md"), &docs)?;
-    print!("{md}");
-    println!("\nreport: {}", dir.join("report.md").display());
     Ok(())
 }
