@@ -136,46 +136,9 @@ pub fn prepare() -> Result<(), TaskError> {
         let json = dir.join("json").join(format!("{name}.json"));
         io(fs::write(&json, format!("{{\n{export}\n}}\n")), &json)?;
         jsons.push(json.display().to_string());
-        let mut params: Vec<f64> = model.params.iter().map(|(_, v)| *v).collect();
-        for w in [&model.q_weight, &model.r_weight] {
-            match w {
-                riccati_core::model::Weight::Diag(d) => params.extend(d),
-                riccati_core::model::Weight::Full(m) => {
-                    for (i, row) in m.iter().enumerate() {
-                        params.extend(&row[i..]);
-                    }
-                }
-            }
-        }
         let pfile = dir.join("params").join(format!("{name}.txt"));
-        let ptext: Vec<String> = params.iter().map(|v| format!("{v:?}")).collect();
-        io(fs::write(&pfile, ptext.join(", ")), &pfile)?;
-        // release compile time of the generated module on its own
-        let rlib = dir.join("compile").join(format!("lib{name}.rlib"));
-        let start = Instant::now();
-        let status = std::process::Command::new("rustc")
-            .args([
-                "--edition",
-                "2021",
-                "--crate-type",
-                "lib",
-                "-C",
-                "opt-level=3",
-                "--crate-name",
-                name,
-                "-o",
-            ])
-            .arg(&rlib)
-            .arg(&rs)
-            .status()
-            .map_err(|e| TaskError::Other(format!("rustc: {e}")))?;
-        let compile_seconds = start.elapsed().as_secs_f64();
-        if !status.success() {
-            return Err(TaskError::Other(format!(
-                "rustc failed on {}",
-                rs.display()
-            )));
-        }
+        io(fs::write(&pfile, casadi_params(&model)), &pfile)?;
+        let compile_seconds = release_compile(&dir, name, &rs)?;
         let ops: Vec<String> = module
             .stats
             .iter()
@@ -210,12 +173,73 @@ pub fn prepare() -> Result<(), TaskError> {
     }
     let peak = peak_memory_kib().map_or("null".into(), |k| k.to_string());
     let _ = writeln!(stats, "{{\"generator_peak_memory_kib\": {peak}}}");
+    let casadi_counts = casadi_codegen(&root, &dir, &jsons)?;
+    io(
+        fs::write(dir.join("casadi_instructions.txt"), casadi_counts),
+        &dir,
+    )?;
+    io(fs::write(dir.join("prepare.jsonl"), stats), &dir)?;
+    io(fs::write(dir.join("manifest.txt"), manifest), &dir)?;
+    Ok(())
+}
+
+/// The parameters CasADi's functions take: the model's, then Q's and R's
+/// (a full weight by its upper triangle), comma-separated.
+fn casadi_params(model: &riccati_core::Model) -> String {
+    let mut params: Vec<f64> = model.params.iter().map(|(_, v)| *v).collect();
+    for w in [&model.q_weight, &model.r_weight] {
+        match w {
+            riccati_core::model::Weight::Diag(d) => params.extend(d),
+            riccati_core::model::Weight::Full(m) => {
+                for (i, row) in m.iter().enumerate() {
+                    params.extend(&row[i..]);
+                }
+            }
+        }
+    }
+    let text: Vec<String> = params.iter().map(|v| format!("{v:?}")).collect();
+    text.join(", ")
+}
+
+/// Seconds for a release compile (opt-level 3) of one generated module on its own.
+fn release_compile(dir: &Path, name: &str, rs: &Path) -> Result<f64, TaskError> {
+    let rlib = dir.join("compile").join(format!("lib{name}.rlib"));
+    let start = Instant::now();
+    let status = std::process::Command::new("rustc")
+        .args([
+            "--edition",
+            "2021",
+            "--crate-type",
+            "lib",
+            "-C",
+            "opt-level=3",
+            "--crate-name",
+            name,
+            "-o",
+        ])
+        .arg(&rlib)
+        .arg(rs)
+        .status()
+        .map_err(|e| TaskError::Other(format!("rustc: {e}")))?;
+    let seconds = start.elapsed().as_secs_f64();
+    if !status.success() {
+        return Err(TaskError::Other(format!(
+            "rustc failed on {}",
+            rs.display()
+        )));
+    }
+    Ok(seconds)
+}
+
+/// CasADi's C of every exported model (tests/casadi/codegen.py), and its
+/// instruction counts.
+fn casadi_codegen(root: &Path, dir: &Path, jsons: &[String]) -> Result<String, TaskError> {
     let python = crate::ensure_venv()?;
     let script_dir = root.join("tests/casadi");
     let out = std::process::Command::new(&python)
         .arg(script_dir.join("codegen.py"))
         .arg(dir.join("casadi"))
-        .args(&jsons)
+        .args(jsons)
         .current_dir(&script_dir)
         .output()
         .map_err(|e| TaskError::Other(format!("codegen.py: {e}")))?;
@@ -225,14 +249,7 @@ pub fn prepare() -> Result<(), TaskError> {
             String::from_utf8_lossy(&out.stderr)
         )));
     }
-    let casadi_counts = String::from_utf8_lossy(&out.stdout).to_string();
-    io(
-        fs::write(dir.join("casadi_instructions.txt"), casadi_counts),
-        &dir,
-    )?;
-    io(fs::write(dir.join("prepare.jsonl"), stats), &dir)?;
-    io(fs::write(dir.join("manifest.txt"), manifest), &dir)?;
-    Ok(())
+    Ok(String::from_utf8_lossy(&out.stdout).to_string())
 }
 
 fn field<'a>(line: &'a str, key: &str) -> Option<&'a str> {
