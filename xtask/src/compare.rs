@@ -156,131 +156,19 @@ fn parse_hand(text: &str, file: &str) -> Result<Parsed, Vec<String>> {
         if trimmed.is_empty() || trimmed.starts_with('#') {
             continue;
         }
-        let tokens: Vec<TokenTree> = match raw.parse::<TokenStream>() {
-            Ok(ts) => ts.into_iter().collect(),
-            Err(e) => {
-                errs.push(err_at(
-                    file,
-                    line,
-                    span_col(e.span()),
-                    format!("cannot read this line: {e}"),
-                ));
-                continue;
+        match raw.parse::<TokenStream>() {
+            Ok(ts) => {
+                let tokens: Vec<TokenTree> = ts.into_iter().collect();
+                let at =
+                    |span: proc_macro2::Span, msg: String| err_at(file, line, span_col(span), msg);
+                errs.extend(hand_line(&tokens, line, &mut out, &at));
             }
-        };
-        let eol = tokens
-            .last()
-            .map(TokenTree::span)
-            .unwrap_or_else(proc_macro2::Span::call_site);
-        let first = match &tokens[0] {
-            TokenTree::Ident(id) => Some(id.to_string()),
-            _ => None,
-        };
-        let colon = matches!(tokens.get(1), Some(TokenTree::Punct(p)) if p.as_char() == ':');
-        match first.as_deref() {
-            Some("model") if colon => match tokens.get(2..) {
-                Some([TokenTree::Ident(id)]) => out.model = Some((id.to_string(), line)),
-                _ => errs.push(err_at(
-                    file,
-                    line,
-                    span_col(tokens[0].span()),
-                    "expected `model: NAME`",
-                )),
-            },
-            Some("reference") if colon => match parse_value(&tokens[2..], tokens[1].span()) {
-                Ok(Value::List(items, span)) => {
-                    let mut exprs = Vec::new();
-                    for it in items {
-                        match it {
-                            Value::Expr(e, _) => exprs.push(e),
-                            Value::List(_, s) => errs.push(err_at(
-                                file,
-                                line,
-                                span_col(s),
-                                "expected an expression of t",
-                            )),
-                        }
-                    }
-                    out.reference = Some((exprs, line, span));
-                }
-                Ok(v) => errs.push(err_at(
-                    file,
-                    line,
-                    span_col(v.span()),
-                    "expected `reference: [x_d1(t), ..]`",
-                )),
-                Err(e) => errs.push(err_at(file, line, span_col(e.span), e.message)),
-            },
-            Some("let") => {
-                let (name, rest) = match (tokens.get(1), tokens.get(2)) {
-                    (Some(TokenTree::Ident(id)), Some(TokenTree::Punct(p)))
-                        if p.as_char() == '=' =>
-                    {
-                        (id.to_string(), &tokens[3..])
-                    }
-                    _ => {
-                        errs.push(err_at(
-                            file,
-                            line,
-                            span_col(tokens[0].span()),
-                            "expected `let NAME = expr`",
-                        ));
-                        continue;
-                    }
-                };
-                match parse_expr(rest, eol) {
-                    Ok(e) => out.lines.push(HandLine {
-                        line,
-                        kind: HandKind::Let(name, e),
-                    }),
-                    Err(e) => errs.push(err_at(file, line, span_col(e.span), e.message)),
-                }
-            }
-            _ => {
-                let Some((lhs, rhs)) = split_eq(&tokens) else {
-                    errs.push(err_at(
-                        file,
-                        line,
-                        span_col(tokens[0].span()),
-                        "expected an equation `lhs = rhs`",
-                    ));
-                    continue;
-                };
-                if let [TokenTree::Ident(id)] = lhs.as_slice() {
-                    let name = id.to_string();
-                    if ["M", "C", "G", "A", "B"].contains(&name.as_str()) {
-                        match parse_value(&rhs, id.span()) {
-                            Ok(v) => out.lines.push(HandLine {
-                                line,
-                                kind: HandKind::Matrix(name, v, id.span()),
-                            }),
-                            Err(e) => errs.push(err_at(file, line, span_col(e.span), e.message)),
-                        }
-                        continue;
-                    }
-                    if let Some(k) = name.strip_prefix('u').and_then(|k| k.parse::<usize>().ok()) {
-                        match parse_expr(&rhs, eol) {
-                            Ok(e) => out.lines.push(HandLine {
-                                line,
-                                kind: HandKind::Control(k, e),
-                            }),
-                            Err(e) => errs.push(err_at(file, line, span_col(e.span), e.message)),
-                        }
-                        continue;
-                    }
-                }
-                let l = parse_expr(&lhs, eol);
-                let r = parse_expr(&rhs, eol);
-                match (l, r) {
-                    (Ok(l), Ok(r)) => out.lines.push(HandLine {
-                        line,
-                        kind: HandKind::Riccati(l, r),
-                    }),
-                    (Err(e), _) | (_, Err(e)) => {
-                        errs.push(err_at(file, line, span_col(e.span), e.message))
-                    }
-                }
-            }
+            Err(e) => errs.push(err_at(
+                file,
+                line,
+                span_col(e.span()),
+                format!("cannot read this line: {e}"),
+            )),
         }
     }
     if errs.is_empty() {
@@ -288,6 +176,98 @@ fn parse_hand(text: &str, file: &str) -> Result<Parsed, Vec<String>> {
     } else {
         Err(errs)
     }
+}
+
+type At<'a> = dyn Fn(proc_macro2::Span, String) -> String + 'a;
+
+/// One non-empty line of a hand file into `out`; its errors, located by `at`.
+fn hand_line(tokens: &[TokenTree], line: usize, out: &mut Parsed, at: &At<'_>) -> Vec<String> {
+    let eol = tokens
+        .last()
+        .map(TokenTree::span)
+        .unwrap_or_else(proc_macro2::Span::call_site);
+    let first = match &tokens[0] {
+        TokenTree::Ident(id) => Some(id.to_string()),
+        _ => None,
+    };
+    let colon = matches!(tokens.get(1), Some(TokenTree::Punct(p)) if p.as_char() == ':');
+    let expr = |t: &[TokenTree]| parse_expr(t, eol).map_err(|e| at(e.span, e.message));
+    let kind = match first.as_deref() {
+        Some("model") if colon => {
+            return match tokens.get(2..) {
+                Some([TokenTree::Ident(id)]) => {
+                    out.model = Some((id.to_string(), line));
+                    vec![]
+                }
+                _ => vec![at(tokens[0].span(), "expected `model: NAME`".into())],
+            }
+        }
+        Some("reference") if colon => return reference_line(tokens, line, out, at),
+        Some("let") => match (tokens.get(1), tokens.get(2)) {
+            (Some(TokenTree::Ident(id)), Some(TokenTree::Punct(p))) if p.as_char() == '=' => {
+                expr(&tokens[3..]).map(|e| HandKind::Let(id.to_string(), e))
+            }
+            _ => Err(at(tokens[0].span(), "expected `let NAME = expr`".into())),
+        },
+        _ => match split_eq(tokens) {
+            None => Err(at(
+                tokens[0].span(),
+                "expected an equation `lhs = rhs`".into(),
+            )),
+            Some((lhs, rhs)) => equation_line(&lhs, &rhs, eol, at),
+        },
+    };
+    match kind {
+        Ok(kind) => {
+            out.lines.push(HandLine { line, kind });
+            vec![]
+        }
+        Err(e) => vec![e],
+    }
+}
+
+/// `reference: [x_d1(t), ..]`
+fn reference_line(tokens: &[TokenTree], line: usize, out: &mut Parsed, at: &At<'_>) -> Vec<String> {
+    match parse_value(&tokens[2..], tokens[1].span()) {
+        Ok(Value::List(items, span)) => {
+            let mut errs = Vec::new();
+            let mut exprs = Vec::new();
+            for it in items {
+                match it {
+                    Value::Expr(e, _) => exprs.push(e),
+                    Value::List(_, s) => errs.push(at(s, "expected an expression of t".into())),
+                }
+            }
+            out.reference = Some((exprs, line, span));
+            errs
+        }
+        Ok(v) => vec![at(v.span(), "expected `reference: [x_d1(t), ..]`".into())],
+        Err(e) => vec![at(e.span, e.message)],
+    }
+}
+
+/// `M = [..]` (or C, G, A, B), `uK = expr`, or a Riccati equation.
+fn equation_line(
+    lhs: &[TokenTree],
+    rhs: &[TokenTree],
+    eol: proc_macro2::Span,
+    at: &At<'_>,
+) -> Result<HandKind, String> {
+    let expr = |t: &[TokenTree]| parse_expr(t, eol).map_err(|e| at(e.span, e.message));
+    if let [TokenTree::Ident(id)] = lhs {
+        let name = id.to_string();
+        if ["M", "C", "G", "A", "B"].contains(&name.as_str()) {
+            return parse_value(rhs, id.span())
+                .map(|v| HandKind::Matrix(name, v, id.span()))
+                .map_err(|e| at(e.span, e.message));
+        }
+        if let Some(k) = name.strip_prefix('u').and_then(|k| k.parse::<usize>().ok()) {
+            return expr(rhs).map(|e| HandKind::Control(k, e));
+        }
+    }
+    let l = expr(lhs)?;
+    let r = expr(rhs)?;
+    Ok(HandKind::Riccati(l, r))
 }
 
 /// `S14` → (0, 3); `S1_10` → (0, 9); 1-based in the text.
