@@ -428,8 +428,7 @@ fn nth_tag(text: &str, tag: &str, k: usize, pred: impl Fn(&str) -> bool) -> (usi
 fn check_structure(robot: &urdf_rs::Robot, file: &str, text: &str) -> Result<(), TaskError> {
     let at =
         |(l, c): (usize, usize), msg: String| TaskError::BadInput(format!("{file}:{l}:{c}: {msg}"));
-    // transmissions hold <joint name=..> elements too; the chain's have a type
-    let joint_tag = |k: usize| nth_tag(text, "<joint", k, |t| t.contains("type="));
+    let joint_tag = |k: usize| joint_tag(text, k);
     let link_tag = |k: usize| nth_tag(text, "<link", k, |_| true);
     if !safe_name(&robot.name) {
         return Err(at(
@@ -472,6 +471,41 @@ fn check_structure(robot: &urdf_rs::Robot, file: &str, text: &str) -> Result<(),
         robot.joints.iter().map(|j| j.name.as_str()).collect(),
         &joint_tag,
     )?;
+    check_inertials(robot, file, text)?;
+    let parent_of = check_joint_tree(robot, file, text)?;
+    // every link reaches the root in at most as many steps as there are joints
+    for l in &robot.links {
+        let mut cur = l.name.as_str();
+        for _ in 0..=robot.joints.len() {
+            match parent_of.get(cur) {
+                Some(&k) => cur = robot.joints[k].parent.link.as_str(),
+                None => break,
+            }
+        }
+        if let Some(&k) = parent_of.get(cur) {
+            return Err(at(
+                joint_tag(k),
+                format!(
+                    "the joints form a cycle through joint `{}` (link `{cur}` is its own ancestor)",
+                    robot.joints[k].name
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The joint tag of joint `k` (transmissions hold `<joint name=..>`
+/// elements too; the chain's have a type).
+fn joint_tag(text: &str, k: usize) -> (usize, usize) {
+    nth_tag(text, "<joint", k, |t| t.contains("type="))
+}
+
+/// Every link's `<inertial>`: finite, a non-negative mass, a rigid body's inertia.
+fn check_inertials(robot: &urdf_rs::Robot, file: &str, text: &str) -> Result<(), TaskError> {
+    let at =
+        |(l, c): (usize, usize), msg: String| TaskError::BadInput(format!("{file}:{l}:{c}: {msg}"));
+    let link_tag = |k: usize| nth_tag(text, "<link", k, |_| true);
     for (k, l) in robot.links.iter().enumerate() {
         let i = &l.inertial;
         let nums = [
@@ -504,6 +538,19 @@ fn check_structure(robot: &urdf_rs::Robot, file: &str, text: &str) -> Result<(),
             return Err(at(link_tag(k), format!("link `{}`: {why}", l.name)));
         }
     }
+    Ok(())
+}
+
+/// Every joint: finite numbers, a non-zero axis when it moves, distinct
+/// parent and child, one parent per link. Returns each child link's joint.
+fn check_joint_tree<'r>(
+    robot: &'r urdf_rs::Robot,
+    file: &str,
+    text: &str,
+) -> Result<HashMap<&'r str, usize>, TaskError> {
+    let at =
+        |(l, c): (usize, usize), msg: String| TaskError::BadInput(format!("{file}:{l}:{c}: {msg}"));
+    let joint_tag = |k: usize| joint_tag(text, k);
     let mut parent_of: HashMap<&str, usize> = HashMap::new();
     for (k, j) in robot.joints.iter().enumerate() {
         let nums = j
@@ -546,26 +593,7 @@ fn check_structure(robot: &urdf_rs::Robot, file: &str, text: &str) -> Result<(),
             ));
         }
     }
-    // every link reaches the root in at most as many steps as there are joints
-    for l in &robot.links {
-        let mut cur = l.name.as_str();
-        for _ in 0..=robot.joints.len() {
-            match parent_of.get(cur) {
-                Some(&k) => cur = robot.joints[k].parent.link.as_str(),
-                None => break,
-            }
-        }
-        if let Some(&k) = parent_of.get(cur) {
-            return Err(at(
-                joint_tag(k),
-                format!(
-                    "the joints form a cycle through joint `{}` (link `{cur}` is its own ancestor)",
-                    robot.joints[k].name
-                ),
-            ));
-        }
-    }
-    Ok(())
+    Ok(parent_of)
 }
 
 fn is_moving(t: &urdf_rs::JointType) -> bool {
