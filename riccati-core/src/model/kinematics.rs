@@ -402,7 +402,21 @@ pub fn derive<L: Lower>(low: &mut L, def: &KinDef) -> Result<Derived, Errors> {
         )));
     }
 
-    // poses[f][k] = P_{k in f} = X_{f+1} ⋯ X_k, for 0 ≤ f ≤ k ≤ n.
+    let poses = link_poses(&mut d, &links);
+    let mass = mass_in_link_frames(&mut d, &links, &poses);
+    let potential = world_potential(&mut d, &links, &poses, &gravity);
+    if let Some(f) = d.ctx().take_fault() {
+        return Err(Errors::one(Error::new(
+            def.span,
+            format!("{f}; move long decimal numbers into `params` (they stay run-time values)"),
+        )));
+    }
+    Ok(Derived { mass, potential })
+}
+
+/// `poses[f][k]` = P_{k in f} = X_{f+1} ⋯ X_k, for 0 ≤ f ≤ k ≤ n.
+fn link_poses<L: Lower>(d: &mut Deriver<'_, L>, links: &[Link]) -> Vec<Vec<Pose>> {
+    let n = links.len();
     let ident = d.identity();
     let mut poses: Vec<Vec<Pose>> = vec![vec![ident; n + 1]; n + 1];
     for k in 1..=n {
@@ -417,7 +431,16 @@ pub fn derive<L: Lower>(low: &mut L, def: &KinDef) -> Result<Derived, Errors> {
         }
     }
 
-    // M in link frames.
+    poses
+}
+
+/// M = Σₖ mₖ Jvₖᵀ Jvₖ + Jωₖᵀ Iₖ Jωₖ, each link's Jacobians in its own frame.
+fn mass_in_link_frames<L: Lower>(
+    d: &mut Deriver<'_, L>,
+    links: &[Link],
+    poses: &[Vec<Pose>],
+) -> Vec<Vec<Id>> {
+    let n = links.len();
     let zero = d.zero();
     let mut mass_terms: Vec<Vec<Vec<Id>>> = vec![vec![Vec::new(); n]; n];
     for k in 1..=n {
@@ -481,7 +504,18 @@ pub fn derive<L: Lower>(low: &mut L, def: &KinDef) -> Result<Derived, Errors> {
         }
     }
 
-    // V = −Σ m gᵀ (R c + p) in the world (frame 0).
+    mass
+}
+
+/// V = −Σ m gᵀ (R c + p) in the world (frame 0).
+fn world_potential<L: Lower>(
+    d: &mut Deriver<'_, L>,
+    links: &[Link],
+    poses: &[Vec<Pose>],
+    gravity: &Vec3,
+) -> Id {
+    let n = links.len();
+    let zero = d.zero();
     let mut v_terms = Vec::new();
     for k in 1..=n {
         let pose = poses[0][k];
@@ -494,19 +528,12 @@ pub fn derive<L: Lower>(low: &mut L, def: &KinDef) -> Result<Derived, Errors> {
             terms.push(pose.p[a]);
             pc[a] = d.ctx().add(&terms);
         }
-        let gp = d.dot(&gravity, &pc);
+        let gp = d.dot(gravity, &pc);
         let mgp = d.ctx().mul2(link.mass, gp);
         v_terms.push(d.ctx().neg(mgp));
     }
     let v = d.ctx().add(&v_terms);
-    let potential = d.simp(v);
-    if let Some(f) = d.ctx().take_fault() {
-        return Err(Errors::one(Error::new(
-            def.span,
-            format!("{f}; move long decimal numbers into `params` (they stay run-time values)"),
-        )));
-    }
-    Ok(Derived { mass, potential })
+    d.simp(v)
 }
 
 fn lower_link<L: Lower>(
@@ -524,7 +551,25 @@ fn lower_link<L: Lower>(
             Some([z; 3])
         }
     };
-    let inertia = match &ld.inertia {
+    let inertia = link_inertia(d, ld);
+    let (x, axis, own) = match conv {
+        Convention::DhStandard | Convention::DhModified => dh_transform(d, ld, conv, q, revolute)?,
+        Convention::Urdf => urdf_transform(d, ld, q, revolute)?,
+    };
+    Some(Link {
+        x,
+        axis_in_own_frame: own,
+        axis,
+        revolute,
+        mass: mass?,
+        com: com?,
+        inertia: inertia?,
+    })
+}
+
+/// The inertia tensor about the centre of mass (zero when left out).
+fn link_inertia<L: Lower>(d: &mut Deriver<'_, L>, ld: &LinkDef) -> Option<[[Id; 3]; 3]> {
+    match &ld.inertia {
         Some(v) => {
             let es = d.list(v, 6, "the inertia [ixx, ixy, ixz, iyy, iyz, izz]");
             match es {
@@ -544,104 +589,111 @@ fn lower_link<L: Lower>(
             let z = d.zero();
             Some([[z; 3]; 3])
         }
-    };
+    }
+}
+
+/// The local transform, joint axis and whether the axis is in the link's own
+/// frame, for the DH conventions.
+fn dh_transform<L: Lower>(
+    d: &mut Deriver<'_, L>,
+    ld: &LinkDef,
+    conv: Convention,
+    q: Id,
+    revolute: bool,
+) -> Option<(Pose, Vec3, bool)> {
     let z = d.zero();
     let o = d.one();
     let ez = [z, z, o];
-    let (x, axis, own) = match conv {
-        Convention::DhStandard | Convention::DhModified => {
-            let dh = ld.dh.as_ref().expect("checked by the parser");
-            let es = d.list(dh, 4, "`dh: [a, alpha, d, theta]`")?;
-            let a = d.constant(es[0], "the DH length a")?;
-            let (ca, sa) = d.trig(es[1], None)?;
-            let dd = d.constant(es[2], "the DH offset d")?;
-            // Joint motion and the fixed parts around it.
-            let (joint, theta_fixed, d_total) = if revolute {
-                let (c, s) = d.trig(es[3], Some(q))?;
-                let r = d.axis_rot(2, c, s);
-                (d.rot(r), None, dd)
-            } else {
-                let (c, s) = d.trig(es[3], None)?;
-                let r = d.axis_rot(2, c, s);
-                let dq = d.ctx().add2(q, dd);
-                (d.identity(), Some(r), dq)
-            };
-            let tz = d.trans([z, z, d_total]);
-            let tx = d.trans([a, z, z]);
-            let rx = d.axis_rot(0, ca, sa);
-            let rx = d.rot(rx);
-            let mut pose = d.identity();
-            let mut parts: Vec<Pose> = Vec::new();
-            if conv == Convention::DhModified {
-                parts.push(rx);
-                parts.push(tx);
-                if let Some(r) = theta_fixed {
-                    parts.push(d.rot(r));
-                }
-                parts.push(joint);
-                parts.push(tz);
-            } else {
-                if let Some(r) = theta_fixed {
-                    parts.push(d.rot(r));
-                }
-                parts.push(joint);
-                parts.push(tz);
-                parts.push(tx);
-                parts.push(rx);
-            }
-            for p in parts {
-                pose = d.compose(&pose, &p);
-            }
-            (pose, ez, conv == Convention::DhModified)
-        }
-        Convention::Urdf => {
-            let xyz = match &ld.xyz {
-                Some(v) => d.vec3(v, "`xyz`")?,
-                None => [z; 3],
-            };
-            let (rc, rs, pc, ps, yc, ys) = match &ld.rpy {
-                Some(v) => {
-                    let es = d.list(v, 3, "`rpy: [roll, pitch, yaw]`")?;
-                    let (rc, rs) = d.trig(es[0], None)?;
-                    let (pc, ps) = d.trig(es[1], None)?;
-                    let (yc, ys) = d.trig(es[2], None)?;
-                    (rc, rs, pc, ps, yc, ys)
-                }
-                None => (o, z, o, z, o, z),
-            };
-            let axis = d.vec3(ld.axis.as_ref().expect("checked by the parser"), "`axis`")?;
-            // The axis must be a unit vector (checked at the parameter defaults by the model).
-            let t = d.trans(xyz);
-            let rzm = d.axis_rot(2, yc, ys);
-            let rym = d.axis_rot(1, pc, ps);
-            let rxm = d.axis_rot(0, rc, rs);
-            let (rz, ry, rx) = (d.rot(rzm), d.rot(rym), d.rot(rxm));
-            let joint = if revolute {
-                let cq = d.ctx().func(Func::Cos, q);
-                let sq = d.ctx().func(Func::Sin, q);
-                let r = d.axis_angle(axis, cq, sq);
-                d.rot(r)
-            } else {
-                let mut p = [z; 3];
-                for k in 0..3 {
-                    p[k] = d.ctx().mul2(axis[k], q);
-                }
-                d.trans(p)
-            };
-            let mut pose = t;
-            for p in [rz, ry, rx, joint] {
-                pose = d.compose(&pose, &p);
-            }
-            (pose, axis, true)
-        }
+    let dh = ld.dh.as_ref().expect("checked by the parser");
+    let es = d.list(dh, 4, "`dh: [a, alpha, d, theta]`")?;
+    let a = d.constant(es[0], "the DH length a")?;
+    let (ca, sa) = d.trig(es[1], None)?;
+    let dd = d.constant(es[2], "the DH offset d")?;
+    // Joint motion and the fixed parts around it.
+    let (joint, theta_fixed, d_total) = if revolute {
+        let (c, s) = d.trig(es[3], Some(q))?;
+        let r = d.axis_rot(2, c, s);
+        (d.rot(r), None, dd)
+    } else {
+        let (c, s) = d.trig(es[3], None)?;
+        let r = d.axis_rot(2, c, s);
+        let dq = d.ctx().add2(q, dd);
+        (d.identity(), Some(r), dq)
     };
-    Some(Link {
-        x,
-        axis_in_own_frame: own,
-        axis,
-        revolute,
-        mass: mass?,
-        com: com?,
-        inertia: inertia?,
-    })
+    let tz = d.trans([z, z, d_total]);
+    let tx = d.trans([a, z, z]);
+    let rx = d.axis_rot(0, ca, sa);
+    let rx = d.rot(rx);
+    let mut pose = d.identity();
+    let mut parts: Vec<Pose> = Vec::new();
+    if conv == Convention::DhModified {
+        parts.push(rx);
+        parts.push(tx);
+        if let Some(r) = theta_fixed {
+            parts.push(d.rot(r));
+        }
+        parts.push(joint);
+        parts.push(tz);
+    } else {
+        if let Some(r) = theta_fixed {
+            parts.push(d.rot(r));
+        }
+        parts.push(joint);
+        parts.push(tz);
+        parts.push(tx);
+        parts.push(rx);
+    }
+    for p in parts {
+        pose = d.compose(&pose, &p);
+    }
+    Some((pose, ez, conv == Convention::DhModified))
+}
+
+/// The same for the URDF convention: Trans(xyz) · Rot(rpy) · Joint(axis, q).
+fn urdf_transform<L: Lower>(
+    d: &mut Deriver<'_, L>,
+    ld: &LinkDef,
+    q: Id,
+    revolute: bool,
+) -> Option<(Pose, Vec3, bool)> {
+    let z = d.zero();
+    let o = d.one();
+    let xyz = match &ld.xyz {
+        Some(v) => d.vec3(v, "`xyz`")?,
+        None => [z; 3],
+    };
+    let (rc, rs, pc, ps, yc, ys) = match &ld.rpy {
+        Some(v) => {
+            let es = d.list(v, 3, "`rpy: [roll, pitch, yaw]`")?;
+            let (rc, rs) = d.trig(es[0], None)?;
+            let (pc, ps) = d.trig(es[1], None)?;
+            let (yc, ys) = d.trig(es[2], None)?;
+            (rc, rs, pc, ps, yc, ys)
+        }
+        None => (o, z, o, z, o, z),
+    };
+    let axis = d.vec3(ld.axis.as_ref().expect("checked by the parser"), "`axis`")?;
+    // The axis must be a unit vector (checked at the parameter defaults by the model).
+    let t = d.trans(xyz);
+    let rzm = d.axis_rot(2, yc, ys);
+    let rym = d.axis_rot(1, pc, ps);
+    let rxm = d.axis_rot(0, rc, rs);
+    let (rz, ry, rx) = (d.rot(rzm), d.rot(rym), d.rot(rxm));
+    let joint = if revolute {
+        let cq = d.ctx().func(Func::Cos, q);
+        let sq = d.ctx().func(Func::Sin, q);
+        let r = d.axis_angle(axis, cq, sq);
+        d.rot(r)
+    } else {
+        let mut p = [z; 3];
+        for k in 0..3 {
+            p[k] = d.ctx().mul2(axis[k], q);
+        }
+        d.trans(p)
+    };
+    let mut pose = t;
+    for p in [rz, ry, rx, joint] {
+        pose = d.compose(&pose, &p);
+    }
+    Some((pose, axis, true))
 }
