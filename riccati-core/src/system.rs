@@ -427,25 +427,106 @@ fn cheaper(ctx: &Ctx, a: &[Id], b: &[Id]) -> Vec<Id> {
     }
 }
 
+/// The symbols of S: packed (row-major upper triangle) and as the full
+/// symmetric matrix.
+fn packed_s(ctx: &mut Ctx, ns: usize) -> (Vec<Id>, Vec<Vec<Id>>) {
+    let zero = ctx.int(0);
+    let mut s_packed = Vec::new();
+    let mut s = vec![vec![zero; ns]; ns];
+    for i in 0..ns {
+        for j in i..ns {
+            let id = ctx.named(&names::s(i, j, ns));
+            s_packed.push(id);
+            s[i][j] = id;
+            s[j][i] = id;
+        }
+    }
+    (s_packed, s)
+}
+
+/// A = [[0, I], [0, −M⁻¹C]] and B = [[0], [M⁻¹]] of eq. 7, M⁻¹C column by
+/// column through the factors.
+fn state_matrices(
+    ctx: &mut Ctx,
+    ldlt: &Ldlt,
+    m_inv: &[Vec<Id>],
+    coriolis: &[Vec<Id>],
+) -> (Vec<Vec<Id>>, Vec<Vec<Id>>) {
+    let n = m_inv.len();
+    let ns = 2 * n;
+    let (zero, one) = (ctx.int(0), ctx.int(1));
+    let minv_c_cols: Vec<Vec<Id>> = (0..n)
+        .map(|j| {
+            let col: Vec<Id> = (0..n).map(|k| coriolis[k][j]).collect();
+            ldlt.solve(ctx, &col)
+        })
+        .collect();
+
+    let mut a = vec![vec![zero; ns]; ns];
+    let mut b = vec![vec![zero; n]; ns];
+    for i in 0..n {
+        a[i][n + i] = one;
+        for j in 0..n {
+            let v = ctx.neg(minv_c_cols[j][i]);
+            a[n + i][n + j] = ctx.share(v);
+            b[n + i][j] = m_inv[i][j];
+        }
+    }
+    (a, b)
+}
+
+type Jacobians = (
+    Vec<Vec<Id>>,
+    Vec<Vec<Id>>,
+    Vec<Vec<Id>>,
+    Vec<Vec<Id>>,
+    Vec<Vec<Id>>,
+);
+
+/// ∂Ṡ/∂s, ∂Ṡ/∂x, ∂ẋ/∂x, ∂ẋ/∂u and ∂u/∂x. A packed off-diagonal entry s_l
+/// stands for both S_ij and S_ji, so ∂/∂s_l is the derivative of the packed
+/// map s ↦ Ṡ, which counts both occurrences (what an implicit ODE solver
+/// needs).
+fn jacobians(
+    ctx: &mut Ctx,
+    [riccati_by_p, riccati_by_n]: [&[Id]; 2],
+    dynamics: &[Id],
+    control: &[Id],
+    s_packed: &[Id],
+    x: &[Id],
+    u: &[Id],
+) -> Jacobians {
+    // Either form of Ṡ differentiates to the same Jacobians; which
+    // one gives the cheaper code is measured for each, separately
+    // from the choice for Ṡ itself.
+    let mut jac = |vars: &[Id]| {
+        let by_p = jacobian(ctx, riccati_by_p, vars);
+        let by_n = jacobian(ctx, riccati_by_n, vars);
+        let flat = |m: &[Vec<Id>]| m.iter().flatten().copied().collect::<Vec<_>>();
+        if op_estimate(ctx, &flat(&by_p)) <= op_estimate(ctx, &flat(&by_n)) {
+            by_p
+        } else {
+            by_n
+        }
+    };
+    let (jac_s, jac_x) = (jac(s_packed), jac(x));
+    (
+        jac_s,
+        jac_x,
+        jacobian(ctx, dynamics, x),
+        jacobian(ctx, dynamics, u),
+        jacobian(ctx, control, x),
+    )
+}
+
 impl System {
     /// Builds every equation of the controller in the model's arena.
     pub fn build(model: &mut Model, dy: &Dynamics) -> System {
         let n = model.dof();
         let ns = 2 * n;
         let ctx = &mut model.ctx;
-        let zero = ctx.int(0);
-        let one = ctx.int(1);
         let x: Vec<Id> = model.q.iter().chain(&model.dq).copied().collect();
-        let mut s_packed = Vec::new();
-        let mut s = vec![vec![zero; ns]; ns];
-        for i in 0..ns {
-            for j in i..ns {
-                let id = ctx.named(&names::s(i, j, ns));
-                s_packed.push(id);
-                s[i][j] = id;
-                s[j][i] = id;
-            }
-        }
+        let (s_packed, s) = packed_s(ctx, ns);
         let x_ref: Vec<Id> = (0..ns).map(|i| ctx.named(&names::x_ref(i))).collect();
         let u: Vec<Id> = (0..n).map(|i| ctx.named(&names::u(i))).collect();
         let q_weight = weight_symbols(ctx, &model.q_weight, "q_weight");
@@ -464,25 +545,7 @@ impl System {
                 }
             }
         }
-        // M⁻¹C column by column through the factors.
-        let minv_c_cols: Vec<Vec<Id>> = (0..n)
-            .map(|j| {
-                let col: Vec<Id> = (0..n).map(|k| dy.coriolis[k][j]).collect();
-                ldlt.solve(ctx, &col)
-            })
-            .collect();
-
-        // A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]]
-        let mut a = vec![vec![zero; ns]; ns];
-        let mut b = vec![vec![zero; n]; ns];
-        for i in 0..n {
-            a[i][n + i] = one;
-            for j in 0..n {
-                let v = ctx.neg(minv_c_cols[j][i]);
-                a[n + i][n + j] = ctx.share(v);
-                b[n + i][j] = m_inv[i][j];
-            }
-        }
+        let (a, b) = state_matrices(ctx, &ldlt, &m_inv, &dy.coriolis);
 
         // ẋ = [q̇; M⁻¹(u − G − C q̇)]
         let c_dq = matvec(ctx, &dy.coriolis, &model.dq);
@@ -507,9 +570,6 @@ impl System {
         let rbse = matvec(ctx, &r_inv, &bse);
         let control: Vec<Id> = (0..n).map(|k| ctx.sub(dy.gravity[k], rbse[k])).collect();
 
-        // Jacobians. A packed off-diagonal entry s_l stands for both S_ij and
-        // S_ji, so ∂/∂s_l is the derivative of the packed map s ↦ Ṡ, which
-        // counts both occurrences (what an implicit ODE solver needs).
         let (
             riccati_jacobian_s,
             riccati_jacobian_x,
@@ -517,26 +577,14 @@ impl System {
             dynamics_jacobian_u,
             control_jacobian,
         ) = if model.jacobians {
-            // Either form of Ṡ differentiates to the same Jacobians; which
-            // one gives the cheaper code is measured for each, separately
-            // from the choice for Ṡ itself.
-            let mut jac = |vars: &[Id]| {
-                let by_p = jacobian(ctx, &riccati_by_p, vars);
-                let by_n = jacobian(ctx, &riccati_by_n, vars);
-                let flat = |m: &[Vec<Id>]| m.iter().flatten().copied().collect::<Vec<_>>();
-                if op_estimate(ctx, &flat(&by_p)) <= op_estimate(ctx, &flat(&by_n)) {
-                    by_p
-                } else {
-                    by_n
-                }
-            };
-            let (jac_s, jac_x) = (jac(&s_packed), jac(&x));
-            (
-                jac_s,
-                jac_x,
-                jacobian(ctx, &dynamics, &x),
-                jacobian(ctx, &dynamics, &u),
-                jacobian(ctx, &control, &x),
+            jacobians(
+                ctx,
+                [&riccati_by_p, &riccati_by_n],
+                &dynamics,
+                &control,
+                &s_packed,
+                &x,
+                &u,
             )
         } else {
             Default::default()
