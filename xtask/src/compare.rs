@@ -464,13 +464,16 @@ pub fn compare(
     })
 }
 
+/// Symbols replaced by constants (or by the reference trajectory).
+type Substitution = HashMap<Sym, Id>;
+
 /// The generated side's parameters and weights by their exact defaults
 /// (symbol → constant), and the names a hand file may use (joints,
 /// velocities, parameters as those constants).
 fn exact_defaults(
     model: &mut Model,
     sys: &System,
-) -> Result<(HashMap<Sym, Id>, HashMap<String, Id>), TaskError> {
+) -> Result<(Substitution, HashMap<String, Id>), TaskError> {
     let ctx = &mut model.ctx;
     let mut subst: HashMap<Sym, Id> = HashMap::new();
     for (i, (name, v)) in model.params.iter().enumerate() {
