@@ -319,3 +319,31 @@ fn the_function_list_the_view_and_the_export_agree() {
         assert_eq!(exported, listed, "{file}");
     }
 }
+
+/// The signatures the docs list (written from the function list) are the
+/// ones every committed module declares.
+#[test]
+fn the_documented_signatures_are_the_generated_ones() {
+    use riccati_core::emit::functions::{signature, FUNCTIONS};
+    let squeeze = |t: &str| -> String {
+        t.chars()
+            .filter(|c| !c.is_whitespace())
+            .collect::<String>()
+            .replace(",)", ")")
+    };
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let docs = std::fs::read_to_string(root.join("docs/generated-api.md")).unwrap();
+    for file in model_files() {
+        let m = load_model(&file);
+        let text =
+            std::fs::read_to_string(root.join(format!("generated/src/{}.rs", m.name))).unwrap();
+        // an argument a function does not read is written `_name`
+        let code = squeeze(&text).replace("(_", "(").replace(",_", ",");
+        for f in FUNCTIONS.iter().filter(|f| m.jacobians || !f.jacobian) {
+            let sig = signature(f);
+            assert!(docs.contains(&sig), "docs/generated-api.md lacks {sig}");
+            let head = squeeze(sig.trim_end_matches(';'));
+            assert!(code.contains(&format!("{head}{{")), "{}: {sig}", m.name);
+        }
+    }
+}

@@ -273,6 +273,7 @@ pub fn generate_workspace(check: bool) -> Result<Vec<Generated>, TaskError> {
         path: out_dir.join("function.rs"),
         seconds: 0.0,
     });
+    all.push(api_docs(&root)?);
     // One module in `math: libm` mode for the crate that CI builds as `#![no_std]`.
     let planar2 = root.join("arm-models/src/planar2.rs");
     all.extend(generate_source_with(
@@ -295,6 +296,34 @@ pub fn generate_workspace(check: bool) -> Result<Vec<Generated>, TaskError> {
         )));
     }
     Ok(all)
+}
+
+/// docs/generated-api.md with its signature block written from the list of
+/// generated functions.
+fn api_docs(root: &Path) -> Result<Generated, TaskError> {
+    let path = root.join("docs/generated-api.md");
+    let text = fs::read_to_string(&path)
+        .map_err(|e| TaskError::Other(format!("{}: {e}", path.display())))?;
+    let (begin, end) = ("<!-- functions: begin -->\n", "<!-- functions: end -->");
+    let (Some(a), Some(b)) = (text.find(begin), text.find(end)) else {
+        return Err(TaskError::Other(format!(
+            "{}: the markers `{}` and `{end}` are missing",
+            path.display(),
+            begin.trim_end()
+        )));
+    };
+    let text = format!(
+        "{}{}{}",
+        &text[..a + begin.len()],
+        riccati_core::emit::functions::signatures_markdown(),
+        &text[b..]
+    );
+    Ok(Generated {
+        module: Module::empty(),
+        text,
+        path,
+        seconds: 0.0,
+    })
 }
 
 /// `generated/src/registry.rs`: an `Arm` implementation for every module.

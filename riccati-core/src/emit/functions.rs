@@ -66,6 +66,8 @@ pub struct FunctionDef {
     pub jacobian: bool,
     /// Whether `cargo xtask bench` times it against CasADi's C.
     pub benchmarked: bool,
+    /// What it computes, in a few words (for the docs).
+    pub summary: &'static str,
 }
 
 const fn arg(name: &'static str, len: Dim) -> Arg {
@@ -92,8 +94,8 @@ const fn function(
     name: &'static str,
     args: &'static [Arg],
     outputs: &'static [Output],
-    jacobian: bool,
-    benchmarked: bool,
+    [jacobian, benchmarked]: [bool; 2],
+    summary: &'static str,
 ) -> FunctionDef {
     FunctionDef {
         name,
@@ -101,8 +103,14 @@ const fn function(
         outputs,
         jacobian,
         benchmarked,
+        summary,
     }
 }
+
+const PLAIN: [bool; 2] = [false, false];
+const TIMED: [bool; 2] = [false, true];
+const JACOBIAN: [bool; 2] = [true, false];
+const TIMED_JACOBIAN: [bool; 2] = [true, true];
 
 use Dim::{Dof, Riccati, State};
 
@@ -116,54 +124,72 @@ const S: Arg = arg("s", Riccati);
 
 /// Every generated function, in the order of the module.
 pub const FUNCTIONS: &[FunctionDef] = &[
-    function("mass_matrix", &[Q], &[matrix("", Dof, Dof)], false, false),
+    function("mass_matrix", &[Q], &[matrix("", Dof, Dof)], PLAIN, "M(q)"),
     function(
         "coriolis_matrix",
         &[Q, DQ],
         &[matrix("", Dof, Dof)],
-        false,
-        false,
+        PLAIN,
+        "C(q, q̇)",
     ),
-    function("gravity", &[Q], &[vector(Dof)], false, false),
-    function("coriolis_times", &[Q, DQ, V], &[vector(Dof)], false, false),
-    function("mass_times", &[Q, V], &[vector(Dof)], false, false),
+    function("gravity", &[Q], &[vector(Dof)], PLAIN, "G(q)"),
+    function(
+        "coriolis_times",
+        &[Q, DQ, V],
+        &[vector(Dof)],
+        PLAIN,
+        "C(q, q̇)·v",
+    ),
+    function("mass_times", &[Q, V], &[vector(Dof)], PLAIN, "M(q)·v"),
     function(
         "state_matrices",
         &[X],
         &[matrix("A", State, State), matrix("B", State, Dof)],
-        false,
-        false,
+        PLAIN,
+        "A(x), B(x) of eq. 7",
     ),
-    function("dynamics", &[X, U], &[vector(State)], false, true),
-    function("riccati_rhs", &[X, S], &[vector(Riccati)], false, true),
-    function("control", &[X, X_REF, S], &[vector(Dof)], false, true),
+    function("dynamics", &[X, U], &[vector(State)], TIMED, "ẋ of eq. 6"),
+    function(
+        "riccati_rhs",
+        &[X, S],
+        &[vector(Riccati)],
+        TIMED,
+        "Ṡ of eq. 21, packed",
+    ),
+    function(
+        "control",
+        &[X, X_REF, S],
+        &[vector(Dof)],
+        TIMED,
+        "u of eq. 33",
+    ),
     function(
         "riccati_jacobian_s",
         &[X, S],
         &[matrix("", Riccati, Riccati)],
-        true,
-        true,
+        TIMED_JACOBIAN,
+        "∂Ṡ/∂s (packed s)",
     ),
     function(
         "riccati_jacobian_x",
         &[X, S],
         &[matrix("", Riccati, State)],
-        true,
-        false,
+        JACOBIAN,
+        "∂Ṡ/∂x",
     ),
     function(
         "dynamics_jacobian",
         &[X, U],
         &[matrix("x", State, State), matrix("u", State, Dof)],
-        true,
-        false,
+        JACOBIAN,
+        "(∂ẋ/∂x, ∂ẋ/∂u)",
     ),
     function(
         "control_jacobian",
         &[X, X_REF, S],
         &[matrix("", Dof, State)],
-        true,
-        false,
+        JACOBIAN,
+        "∂u/∂x",
     ),
 ];
 
@@ -206,6 +232,39 @@ pub fn to_json(jacobians: bool) -> String {
         );
     }
     out.push(']');
+    out
+}
+
+/// The Rust signature of a listed function, as the module declares it.
+pub fn signature(f: &FunctionDef) -> String {
+    let mut args = vec!["p: &Params".to_string()];
+    for a in f.args {
+        args.push(format!("{}: &[f64; {}]", a.name, a.len.name()));
+    }
+    let ty = |o: &Output| match o.cols {
+        Some(c) => format!("[[f64; {}]; {}]", c.name(), o.rows.name()),
+        None => format!("[f64; {}]", o.rows.name()),
+    };
+    let ret = match f.outputs {
+        [one] => ty(one),
+        many => format!("({})", many.iter().map(ty).collect::<Vec<_>>().join(", ")),
+    };
+    format!("pub fn {}({}) -> {ret};", f.name, args.join(", "))
+}
+
+/// The signature block of docs/generated-api.md: every listed function,
+/// the Jacobians last, each with its summary.
+pub fn signatures_markdown() -> String {
+    let mut out = String::from("```rust\n");
+    for jac in [false, true] {
+        if jac {
+            out.push_str("// Jacobians (absent with `jacobians: false`); structural zeros are literal 0.0:\n");
+        }
+        for f in FUNCTIONS.iter().filter(|f| f.jacobian == jac) {
+            let _ = writeln!(out, "{}  // {}", signature(f), f.summary);
+        }
+    }
+    out.push_str("```\n");
     out
 }
 
