@@ -38,7 +38,16 @@ fn mono_mul(a: &Monomial, b: &Monomial) -> Monomial {
     m.into_iter().filter(|(_, e)| *e != 0).collect()
 }
 
-impl Expander<'_> {
+impl<'a> Expander<'a> {
+    fn new(ctx: &'a mut Ctx, limit: usize) -> Expander<'a> {
+        Expander {
+            ctx,
+            limit,
+            memo: HashMap::new(),
+            overflow: false,
+        }
+    }
+
     /// Adds `w · m` to `p`, rewriting `cos²u` as `1 − sin²u`.
     fn insert(&mut self, p: &mut Poly, m: Monomial, w: Rational) -> Option<()> {
         let cos_sq = m
@@ -249,12 +258,7 @@ fn build_poly(ctx: &mut Ctx, p: &Poly) -> Id {
 /// coefficients (parameters there become small sums such as
 /// `m₃ + m₄ + m₅`, shared by every entry that needs them).
 pub fn expand_factored(ctx: &mut Ctx, e: Id, limit: usize, inner: &[Id]) -> Option<Id> {
-    let mut ex = Expander {
-        ctx,
-        limit,
-        memo: HashMap::new(),
-        overflow: false,
-    };
+    let mut ex = Expander::new(ctx, limit);
     let p = ex.poly(e)?;
     Some(horner(ex.ctx, p, inner))
 }
@@ -264,12 +268,7 @@ pub fn expand_factored(ctx: &mut Ctx, e: Id, limit: usize, inner: &[Id]) -> Opti
 /// expansion exceeds `limit` terms stays as it is. One expansion serves all
 /// entries and all sets (their expansions share sub-expansions).
 pub fn horner_forms(ctx: &mut Ctx, entries: &[Id], limit: usize, inners: &[&[Id]]) -> Vec<Vec<Id>> {
-    let mut ex = Expander {
-        ctx,
-        limit,
-        memo: HashMap::new(),
-        overflow: false,
-    };
+    let mut ex = Expander::new(ctx, limit);
     let polys: Vec<Option<Poly>> = entries.iter().map(|&e| ex.poly(e)).collect();
     drop(ex.memo);
     inners
@@ -290,12 +289,7 @@ pub fn horner_forms(ctx: &mut Ctx, entries: &[Id], limit: usize, inners: &[&[Id]
 /// `e` expanded into monomials with `cos²u → 1 − sin²u`, or `None` when the
 /// expansion would hold more than `limit` terms (or an exact constant overflows).
 pub fn expand_trig(ctx: &mut Ctx, e: Id, limit: usize) -> Option<Id> {
-    let mut ex = Expander {
-        ctx,
-        limit,
-        memo: HashMap::new(),
-        overflow: false,
-    };
+    let mut ex = Expander::new(ctx, limit);
     let p = ex.poly(e)?;
     let _ = ex.overflow;
     Some(ex.build(&p))

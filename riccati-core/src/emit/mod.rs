@@ -92,61 +92,38 @@ impl Inputs<'_> {
 
     /// Joints from `q`, velocities from `dq`.
     fn q_dq(&self, map: &mut HashMap<Sym, Input>) {
-        let ctx = &self.model.ctx;
-        for (i, j) in self.model.joints.iter().enumerate() {
-            map.insert(
-                sym_of(ctx, self.model.q[i]),
-                Input::Local {
-                    name: j.clone(),
-                    init: {
-                        let i = idx(i);
-                        quote!(q[#i])
-                    },
-                    arg: "q",
-                },
-            );
-            map.insert(
-                sym_of(ctx, self.model.dq[i]),
-                Input::Local {
-                    name: format!("d{j}"),
-                    init: {
-                        let i = idx(i);
-                        quote!(dq[#i])
-                    },
-                    arg: "dq",
-                },
-            );
-        }
+        self.joints_and_velocities(map, ("q", 0), ("dq", 0));
     }
 
     /// Joints and velocities from `x`.
     fn x(&self, map: &mut HashMap<Sym, Input>) {
+        self.joints_and_velocities(map, ("x", 0), ("x", self.model.dof()));
+    }
+
+    /// Joint i as the local `qi = q_arg[q_at + i]`, its velocity as
+    /// `dqi = dq_arg[dq_at + i]`.
+    fn joints_and_velocities(
+        &self,
+        map: &mut HashMap<Sym, Input>,
+        (q_arg, q_at): (&'static str, usize),
+        (dq_arg, dq_at): (&'static str, usize),
+    ) {
         let ctx = &self.model.ctx;
-        let n = self.model.dof();
         for (i, j) in self.model.joints.iter().enumerate() {
-            let k = n + i;
-            map.insert(
-                sym_of(ctx, self.model.q[i]),
-                Input::Local {
-                    name: j.clone(),
-                    init: {
-                        let i = idx(i);
-                        quote!(x[#i])
+            for (sym, name, arg, at) in [
+                (self.model.q[i], j.clone(), q_arg, q_at),
+                (self.model.dq[i], format!("d{j}"), dq_arg, dq_at),
+            ] {
+                let (a, k) = (format_ident!("{}", arg), idx(at + i));
+                map.insert(
+                    sym_of(ctx, sym),
+                    Input::Local {
+                        name,
+                        init: quote!(#a[#k]),
+                        arg,
                     },
-                    arg: "x",
-                },
-            );
-            map.insert(
-                sym_of(ctx, self.model.dq[i]),
-                Input::Local {
-                    name: format!("d{j}"),
-                    init: {
-                        let k = idx(k);
-                        quote!(x[#k])
-                    },
-                    arg: "x",
-                },
-            );
+                );
+            }
         }
     }
 
