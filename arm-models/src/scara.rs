@@ -32,5 +32,5 @@ derive_riccati::arm! {
     // Far below the default (10000), so that this small arm's ∂Ṡ/∂x (399
     // operations) takes the split emission path and every test of the
     // generated code exercises it.
-    split_above: 300,
+    split_above: 150,
 }

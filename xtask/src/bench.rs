@@ -18,6 +18,49 @@ use std::time::Instant;
 
 use crate::{workspace_root, TaskError};
 
+/// A generic spatial n-joint chain in standard DH: alternating α = ±π/2,
+/// non-zero a and d, a full centre of mass and a diagonal inertia per link,
+/// `jacobians: false` (the scale benchmark of the performance issue).
+pub fn spatial_chain_model(n: usize) -> String {
+    let mut params = vec!["g: 9.81".to_string()];
+    let mut links = Vec::new();
+    for i in 1..=n {
+        let f = i as f64;
+        let alpha = if i % 2 == 1 { "pi/2" } else { "-pi/2" };
+        params.push(format!("a{i}: {:.3}", 0.1 + 0.01 * f));
+        params.push(format!("d{i}: {:.3}", 0.05 + 0.02 * f));
+        params.push(format!("m{i}: {:.3}", 2.0 - 0.05 * f));
+        for (k, c) in ["x", "y", "z"].iter().enumerate() {
+            params.push(format!(
+                "c{i}{c}: {:.3}",
+                0.01 * (k as f64 + 1.0) + 0.001 * f
+            ));
+        }
+        for (k, c) in ["xx", "yy", "zz"].iter().enumerate() {
+            params.push(format!(
+                "i{i}{c}: {:.3}",
+                0.01 + 0.002 * (k as f64) + 0.001 * f
+            ));
+        }
+        links.push(format!(
+            "            {{ joint: revolute, dh: [a{i}, {alpha}, d{i}, 0], mass: m{i}, com: [c{i}x, c{i}y, c{i}z], inertia: [i{i}xx, 0, 0, i{i}yy, 0, i{i}zz] }},"
+        ));
+    }
+    let joints: Vec<String> = (1..=n).map(|i| format!("q{i}")).collect();
+    let qw: Vec<&str> = (0..2 * n)
+        .map(|k| if k < n { "100" } else { "1" })
+        .collect();
+    let rw: Vec<&str> = (0..n).map(|_| "0.01").collect();
+    format!(
+        "derive_riccati::arm! {{\n    /// A generic spatial {n}-joint chain (standard DH).\n    name: chain{n},\n    joints: [{}],\n    params: {{ {} }},\n    kinematics: {{\n        gravity: [0, 0, -g],\n        convention: dh_standard,\n        links: [\n{}\n        ],\n    }},\n    q_weight: [{}],\n    r_weight: [{}],\n    jacobians: false,\n}}\n",
+        joints.join(", "),
+        params.join(", "),
+        links.join("\n"),
+        qw.join(", "),
+        rw.join(", "),
+    )
+}
+
 /// Planar n-link arm in the arm language.
 pub fn planar_model(n: usize) -> String {
     let cos_between = |a: usize, b: usize| -> String {

@@ -16,6 +16,7 @@ use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote};
 
 use crate::expr::{Ctx, Id, Node, Sym};
+use crate::opt::cost::node_cost;
 pub use crate::opt::cost::{op_estimate, shared_nodes, OpCount};
 use crate::opt::cost::{reachable_until, shared_nodes_until};
 use crate::rational::Rational;
@@ -94,6 +95,9 @@ pub struct FnSpec<'a> {
     pub shape: Shape,
     /// Elementary functions as `libm::f(x)` instead of `x.f()` (`math: libm`).
     pub libm: bool,
+    /// Above this many operations the body is emitted as a chain of
+    /// helper functions of about this size each ([`segmented_body`]).
+    pub segment_above: usize,
 }
 
 #[derive(Clone, Copy, PartialEq, PartialOrd)]
@@ -424,14 +428,19 @@ fn arg_list(args: &[(&'static str, TokenStream)], used: &[&'static str]) -> Vec<
 /// Emits one unrolled function.
 pub fn emit_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> EmittedFn {
     let outputs = spec.shape.ids();
-    let body = emit_body(
-        ctx,
-        Some(inputs),
-        spec.name,
-        &outputs,
-        &HashMap::new(),
-        spec.libm,
-    );
+    let (helpers, body) = if op_estimate(ctx, &outputs) > spec.segment_above {
+        segmented_body(ctx, inputs, &spec, &outputs)
+    } else {
+        let body = emit_body(
+            ctx,
+            Some(inputs),
+            spec.name,
+            &outputs,
+            &HashMap::new(),
+            spec.libm,
+        );
+        (TokenStream::new(), body)
+    };
     let mut outs = body.outs.into_iter();
     let mut take = |k: usize| -> TokenStream {
         let items: Vec<TokenStream> = outs.by_ref().take(k).collect();
@@ -454,18 +463,144 @@ pub fn emit_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> Emi
     let ret = spec.ret;
     let docs = spec.doc.iter().map(|d| quote!(#[doc = #d]));
     let lets = body.lets;
+    let note = (!helpers.is_empty()).then(|| {
+        format!(
+            " Emitted as a chain of helpers `{}_partK` of about {} operations each (its size is above the model's `2 × split_above`).",
+            spec.name, spec.segment_above
+        )
+    });
+    let note = note.iter().map(|n| quote!(#[doc = ""] #[doc = #n]));
     let tokens = quote! {
         #(#docs)*
+        #(#note)*
         pub fn #fname(#(#args),*) -> #ret {
             #lets
             #ret_expr
         }
+        #helpers
     };
     EmittedFn {
         name: spec.name.to_string(),
         tokens,
         ops: body.ops,
     }
+}
+
+/// A large function body as a chain of helpers: the nodes the outputs need,
+/// in id order (children first), are cut into segments of about
+/// `spec.segment_above` operations; segment k is `NAME_partK`, which takes
+/// the function's arguments and the earlier segments' values it reads (as
+/// an array `w`) and returns the values later segments or the outputs read.
+/// Every node is computed once, as in one body, so the operation count is
+/// the same; rustc's time, superlinear in a function's size, becomes about
+/// linear in the number of segments.
+fn segmented_body(
+    ctx: &Ctx,
+    inputs: &HashMap<Sym, Input>,
+    spec: &FnSpec<'_>,
+    outputs: &[Id],
+) -> (TokenStream, Body) {
+    let leaf = |id: Id| matches!(ctx.node(id), Node::Const(_) | Node::Sym(_));
+    let order: Vec<Id> = reachable_until(ctx, outputs, &HashSet::new())
+        .into_iter()
+        .filter(|&id| !leaf(id))
+        .collect();
+    // segment of every node, cut at about segment_above operations
+    let mut seg: HashMap<Id, usize> = HashMap::new();
+    let (mut k, mut acc) = (0, 0);
+    for &id in &order {
+        if acc >= spec.segment_above {
+            k += 1;
+            acc = 0;
+        }
+        acc += node_cost(ctx, id);
+        seg.insert(id, k);
+    }
+    let segments = k + 1;
+    // what each segment exports (read later) and reads from earlier ones
+    let mut exports: Vec<Vec<Id>> = vec![Vec::new(); segments];
+    let mut live_in: Vec<Vec<Id>> = vec![Vec::new(); segments];
+    for &id in &order {
+        let s = seg[&id];
+        ctx.for_each_child(id, |c| {
+            if let Some(&sc) = seg.get(&c) {
+                if sc < s {
+                    exports[sc].push(c);
+                    live_in[s].push(c);
+                }
+            }
+        });
+    }
+    for &o in outputs {
+        if let Some(&so) = seg.get(&o) {
+            exports[so].push(o);
+        }
+    }
+    for v in exports.iter_mut().chain(live_in.iter_mut()) {
+        v.sort();
+        v.dedup();
+    }
+    // where each exported value lives: `pK[i]`
+    let mut at: HashMap<Id, TokenStream> = HashMap::new();
+    let arg_names: Vec<Ident> = spec
+        .args
+        .iter()
+        .map(|(n, _)| format_ident!("{}", n))
+        .collect();
+    let (mut items, mut calls) = (TokenStream::new(), TokenStream::new());
+    let mut ops = OpCount::default();
+    for k in 0..segments {
+        let pre: HashMap<Id, TokenStream> = live_in[k]
+            .iter()
+            .enumerate()
+            .map(|(i, &id)| {
+                let i = Literal::usize_unsuffixed(i);
+                (id, quote!(w[#i]))
+            })
+            .collect();
+        let b = emit_body(ctx, Some(inputs), spec.name, &exports[k], &pre, spec.libm);
+        ops += b.ops;
+        let mut args = arg_list(&spec.args, &b.used_args);
+        let nw = Literal::usize_unsuffixed(live_in[k].len());
+        let w_name = format_ident!(
+            "{}",
+            if b.used_args.contains(&"w") {
+                "w"
+            } else {
+                "_w"
+            }
+        );
+        args.push(quote!(#w_name: &[f64; #nw]));
+        let ne = Literal::usize_unsuffixed(exports[k].len());
+        let name = format_ident!("{}_part{}", spec.name, k);
+        let (lets, outs) = (b.lets, b.outs);
+        items.extend(quote! {
+            #[inline(never)]
+            fn #name(#(#args),*) -> [f64; #ne] {
+                #lets
+                [#(#outs),*]
+            }
+        });
+        let reads = live_in[k].iter().map(|id| &at[id]);
+        let var = format_ident!("p{}", k);
+        calls.extend(quote!(let #var = #name(#(#arg_names,)* &[#(#reads),*]);));
+        for (i, &id) in exports[k].iter().enumerate() {
+            let i = Literal::usize_unsuffixed(i);
+            at.insert(id, quote!(#var[#i]));
+        }
+    }
+    // the outputs: read from the segments (leaves emitted in place)
+    let fin = emit_body(ctx, Some(inputs), spec.name, outputs, &at, spec.libm);
+    ops += fin.ops;
+    let fin_lets = fin.lets;
+    let all: Vec<&'static str> = spec.args.iter().map(|(n, _)| *n).collect();
+    let body = Body {
+        lets: quote!(#calls #fin_lets),
+        outs: fin.outs,
+        used_args: all,
+        ops,
+    };
+    (items, body)
 }
 
 /// Emits a matrix-valued function as one helper per column plus a helper

@@ -388,6 +388,12 @@ fn spec_for<'v>(
             ret,
             shape,
             libm: eqs.model.libm,
+            // the Jacobians split by columns above split_above instead
+            segment_above: if def.jacobian {
+                usize::MAX
+            } else {
+                2 * eqs.model.split_above
+            },
         },
         map,
     ))

@@ -64,37 +64,48 @@ impl fmt::Display for OpCount {
 /// each node's own cost under the rules of the emitter (checked against the
 /// emitter in the tests). Used to choose between equivalent forms.
 pub fn op_estimate(ctx: &Ctx, roots: &[Id]) -> usize {
+    let roots_cost: usize = roots.iter().map(|&r| negative_constant(ctx, r)).sum();
+    roots_cost
+        + reachable_until(ctx, roots, &HashSet::new())
+            .into_iter()
+            .map(|id| node_cost(ctx, id))
+            .sum::<usize>()
+}
+
+/// A negative constant is never bound: it costs a negation at every use.
+fn negative_constant(ctx: &Ctx, id: Id) -> usize {
+    usize::from(matches!(ctx.node(id), Node::Const(r) if r.is_negative()))
+}
+
+/// The operations the emitter spends on one node (its uses of negative
+/// constants included), under the rules [`op_estimate`] sums.
+pub fn node_cost(ctx: &Ctx, id: Id) -> usize {
     let power = |k: i32| -> usize {
         match k.unsigned_abs() {
             k if k > 4 => 1,
             k => k as usize - 1,
         }
     };
-    // A negative constant is never bound: it costs a negation at every use.
-    let negative = |id: Id| usize::from(matches!(ctx.node(id), Node::Const(r) if r.is_negative()));
-    let mut ops: usize = roots.iter().map(|&r| negative(r)).sum();
-    for id in reachable_until(ctx, roots, &HashSet::new()) {
-        ctx.for_each_child(id, |c| ops += negative(c));
-        ops += match ctx.node(id) {
-            Node::Sym(_) | Node::Share(_) | Node::Const(_) => 0,
-            Node::Func(..) => 1,
-            Node::Add(c, ts) => {
-                let scaled = ts.iter().filter(|(_, w)| !w.abs().is_one()).count();
-                let parts = ts.len() + usize::from(!c.is_zero());
-                // The emitter leads with a positive part when there is one.
-                let leads_negative =
-                    (c.is_zero() || c.is_negative()) && ts.iter().all(|(_, w)| w.is_negative());
-                scaled + parts - 1 + usize::from(leads_negative)
-            }
-            Node::Mul(fs) => {
-                let num = fs.iter().filter(|(_, k)| *k > 0).count();
-                let den = fs.len() - num;
-                let powers: usize = fs.iter().map(|(_, k)| power(*k)).sum();
-                powers + num.saturating_sub(1) + den.saturating_sub(1) + usize::from(den > 0)
-            }
-        };
+    let mut ops = 0;
+    ctx.for_each_child(id, |c| ops += negative_constant(ctx, c));
+    ops + match ctx.node(id) {
+        Node::Sym(_) | Node::Share(_) | Node::Const(_) => 0,
+        Node::Func(..) => 1,
+        Node::Add(c, ts) => {
+            let scaled = ts.iter().filter(|(_, w)| !w.abs().is_one()).count();
+            let parts = ts.len() + usize::from(!c.is_zero());
+            // The emitter leads with a positive part when there is one.
+            let leads_negative =
+                (c.is_zero() || c.is_negative()) && ts.iter().all(|(_, w)| w.is_negative());
+            scaled + parts - 1 + usize::from(leads_negative)
+        }
+        Node::Mul(fs) => {
+            let num = fs.iter().filter(|(_, k)| *k > 0).count();
+            let den = fs.len() - num;
+            let powers: usize = fs.iter().map(|(_, k)| power(*k)).sum();
+            powers + num.saturating_sub(1) + den.saturating_sub(1) + usize::from(den > 0)
+        }
     }
-    ops
 }
 
 /// The CSE decision: the non-leaf nodes reachable from `outputs` that are
