@@ -5,7 +5,12 @@
 //! State x = [q, q̇]; matrices are row-major `[row][col]`; S is packed as its row-major upper triangle.
 //! Joint names (`JOINT_NAMES`): q1 = `panda_joint1`, q2 = `panda_joint2`, q3 = `panda_joint3`, q4 = `panda_joint4`, q5 = `panda_joint5`, q6 = `panda_joint6`, q7 = `panda_joint7`.
 //! Generated with `jacobians: false`: the four Jacobian functions are left out.
-#![allow(dead_code, clippy::approx_constant, clippy::possible_missing_comma)]
+#![allow(
+    dead_code,
+    clippy::approx_constant,
+    clippy::possible_missing_comma,
+    clippy::too_many_arguments
+)]
 /// Degrees of freedom (joints).
 pub const DOF: usize = 7;
 /// State dimension, 2·DOF: x = [q, q̇].

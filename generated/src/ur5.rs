@@ -5,7 +5,12 @@
 //! State x = [q, q̇]; matrices are row-major `[row][col]`; S is packed as its row-major upper triangle.
 //! Joint names (`JOINT_NAMES`): q1 = `shoulder_pan_joint`, q2 = `shoulder_lift_joint`, q3 = `elbow_joint`, q4 = `wrist_1_joint`, q5 = `wrist_2_joint`, q6 = `wrist_3_joint`.
 //! Generated with `jacobians: false`: the four Jacobian functions are left out.
-#![allow(dead_code, clippy::approx_constant, clippy::possible_missing_comma)]
+#![allow(
+    dead_code,
+    clippy::approx_constant,
+    clippy::possible_missing_comma,
+    clippy::too_many_arguments
+)]
 /// Degrees of freedom (joints).
 pub const DOF: usize = 6;
 /// State dimension, 2·DOF: x = [q, q̇].

@@ -5,7 +5,12 @@
 //! State x = [q, q̇]; matrices are row-major `[row][col]`; S is packed as its row-major upper triangle.
 //! Joint names (`JOINT_NAMES`): q1 = `joint1`, q2 = `joint2`, q3 = `joint3`, q4 = `joint4`, q5 = `joint5`, q6 = `joint6`.
 //! Generated with `jacobians: false`: the four Jacobian functions are left out.
-#![allow(dead_code, clippy::approx_constant, clippy::possible_missing_comma)]
+#![allow(
+    dead_code,
+    clippy::approx_constant,
+    clippy::possible_missing_comma,
+    clippy::too_many_arguments
+)]
 /// Degrees of freedom (joints).
 pub const DOF: usize = 6;
 /// State dimension, 2·DOF: x = [q, q̇].

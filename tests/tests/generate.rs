@@ -229,3 +229,34 @@ fn operation_estimate_is_the_emitted_count() {
         }
     }
 }
+
+/// The scale bounds of the generic spatial 10-joint chain (standard DH,
+/// full centres of mass, `jacobians: false`): the emitted file's size and
+/// the operations of `riccati_rhs` may fall, never grow. Deterministic; no
+/// time is measured.
+#[test]
+fn a_10_joint_chain_stays_within_its_size_and_operation_bounds() {
+    const FILE_BYTES: usize = 4_600_000;
+    const RICCATI_RHS_OPS: usize = 82_000;
+    let text = xtask::bench::spatial_chain_model(10);
+    let module = riccati_core::generate_from_file(&text).unwrap().remove(0);
+    let file = module.to_file_text("chain10.rs");
+    let ops = module
+        .stats
+        .iter()
+        .find(|(f, _)| f == "riccati_rhs")
+        .unwrap()
+        .1
+        .total();
+    assert!(
+        file.len() <= FILE_BYTES,
+        "{} bytes > {FILE_BYTES}",
+        file.len()
+    );
+    assert!(
+        ops <= RICCATI_RHS_OPS,
+        "riccati_rhs: {ops} ops > {RICCATI_RHS_OPS}"
+    );
+    // every function above 2 × split_above is emitted in parts
+    assert!(file.contains("fn riccati_rhs_part0("));
+}

@@ -489,8 +489,9 @@ pub fn emit_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> Emi
 /// A large function body as a chain of helpers: the nodes the outputs need,
 /// in id order (children first), are cut into segments of about
 /// `spec.segment_above` operations; segment k is `NAME_partK`, which takes
-/// the function's arguments and the earlier segments' values it reads (as
-/// an array `w`) and returns the values later segments or the outputs read.
+/// the function's arguments and the results of the earlier segments it
+/// reads (by reference), and returns the values later segments or the
+/// outputs read.
 /// Every node is computed once, as in one body, so the operation count is
 /// the same; rustc's time, superlinear in a function's size, becomes about
 /// linear in the number of segments.
@@ -540,8 +541,9 @@ fn segmented_body(
         v.sort();
         v.dedup();
     }
-    // where each exported value lives: `pK[i]`
+    // where each exported value lives: `pK[i]`, segment K's result
     let mut at: HashMap<Id, TokenStream> = HashMap::new();
+    let mut home: HashMap<Id, usize> = HashMap::new();
     let arg_names: Vec<Ident> = spec
         .args
         .iter()
@@ -550,27 +552,20 @@ fn segmented_body(
     let (mut items, mut calls) = (TokenStream::new(), TokenStream::new());
     let mut ops = OpCount::default();
     for k in 0..segments {
-        let pre: HashMap<Id, TokenStream> = live_in[k]
-            .iter()
-            .enumerate()
-            .map(|(i, &id)| {
-                let i = Literal::usize_unsuffixed(i);
-                (id, quote!(w[#i]))
-            })
-            .collect();
+        let pre: HashMap<Id, TokenStream> =
+            live_in[k].iter().map(|id| (*id, at[id].clone())).collect();
         let b = emit_body(ctx, Some(inputs), spec.name, &exports[k], &pre, spec.libm);
         ops += b.ops;
         let mut args = arg_list(&spec.args, &b.used_args);
-        let nw = Literal::usize_unsuffixed(live_in[k].len());
-        let w_name = format_ident!(
-            "{}",
-            if b.used_args.contains(&"w") {
-                "w"
-            } else {
-                "_w"
-            }
-        );
-        args.push(quote!(#w_name: &[f64; #nw]));
+        // the earlier results this segment reads, by reference
+        let mut reads: Vec<usize> = live_in[k].iter().map(|id| home[id]).collect();
+        reads.sort();
+        reads.dedup();
+        let read_vars: Vec<Ident> = reads.iter().map(|j| format_ident!("p{}", j)).collect();
+        for (j, v) in reads.iter().zip(&read_vars) {
+            let len = Literal::usize_unsuffixed(exports[*j].len());
+            args.push(quote!(#v: &[f64; #len]));
+        }
         let ne = Literal::usize_unsuffixed(exports[k].len());
         let name = format_ident!("{}_part{}", spec.name, k);
         let (lets, outs) = (b.lets, b.outs);
@@ -581,12 +576,12 @@ fn segmented_body(
                 [#(#outs),*]
             }
         });
-        let reads = live_in[k].iter().map(|id| &at[id]);
         let var = format_ident!("p{}", k);
-        calls.extend(quote!(let #var = #name(#(#arg_names,)* &[#(#reads),*]);));
+        calls.extend(quote!(let #var = #name(#(#arg_names,)* #(&#read_vars),*);));
         for (i, &id) in exports[k].iter().enumerate() {
             let i = Literal::usize_unsuffixed(i);
             at.insert(id, quote!(#var[#i]));
+            home.insert(id, k);
         }
     }
     // the outputs: read from the segments (leaves emitted in place)

@@ -40,7 +40,7 @@ pub struct Module {
 /// (`approx_constant`); and macro-expanded tokens carry one call-site span,
 /// which `possible_missing_comma` misreads.
 pub const MODULE_ALLOWS: &str =
-    "dead_code, clippy::approx_constant, clippy::possible_missing_comma";
+    "dead_code, clippy::approx_constant, clippy::possible_missing_comma, clippy::too_many_arguments";
 
 fn sym_of(ctx: &Ctx, id: Id) -> Sym {
     ctx.as_sym(id).expect("inputs are symbols")
