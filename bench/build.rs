@@ -15,7 +15,9 @@ fn main() {
     // one line per model: name, DOF, whether it has the Jacobians, and the
     // functions to time against CasADi (from riccati_core's list of emitted
     // functions, written by `cargo xtask bench-prepare`)
-    let names: Vec<(String, usize, bool, Vec<String>)> = std::fs::read_to_string(&manifest)
+    // and where Pinocchio's model of it would be
+    type Line = (String, usize, bool, Vec<String>, String);
+    let names: Vec<Line> = std::fs::read_to_string(&manifest)
         .unwrap_or_default()
         .lines()
         .filter_map(|l| {
@@ -25,12 +27,35 @@ fn main() {
                 it.next()?.parse().ok()?,
                 it.next()? == "true",
                 it.next()?.split(',').map(str::to_string).collect(),
+                it.next()?.to_string(),
             ))
         })
         .collect();
+    // Pinocchio's harness, when bench-prepare built it
+    println!("cargo::rustc-check-cfg=cfg(pinocchio)");
+    let link = dir.join("pinocchio/link.txt");
+    println!("cargo:rerun-if-changed={}", link.display());
+    if let Ok(lib) = std::fs::read_to_string(&link) {
+        let lib = lib.trim();
+        println!(
+            "cargo:rerun-if-changed={}",
+            dir.join("pinocchio/libbench_pin.a").display()
+        );
+        println!(
+            "cargo:rustc-link-search=native={}",
+            dir.join("pinocchio").display()
+        );
+        println!("cargo:rustc-link-search=native={lib}");
+        println!("cargo:rustc-link-lib=static=bench_pin");
+        println!("cargo:rustc-link-lib=dylib=pinocchio_default");
+        println!("cargo:rustc-link-lib=dylib=boost_serialization");
+        println!("cargo:rustc-link-lib=dylib=stdc++");
+        println!("cargo:rustc-link-arg=-Wl,-rpath,{lib}");
+        println!("cargo:rustc-cfg=pinocchio");
+    }
     let mut build = cc::Build::new();
     build.opt_level(3).warnings(false);
-    for (name, dof, jac, funcs) in &names {
+    for (name, dof, jac, funcs, pinbin) in &names {
         let rs = dir.join("rust").join(format!("{name}.rs"));
         println!("cargo:rerun-if-changed={}", rs.display());
         for c in [format!("{name}_casadi.c"), format!("{name}_wrap.c")] {
@@ -51,6 +76,12 @@ fn main() {
         );
         let _ = writeln!(code, "    /// params = [model parameters, Q weights, R weights], as the CasADi functions take them.");
         let _ = writeln!(code, "    pub const PARAMS: &[f64] = &[{}];", params.trim());
+        let pin = if std::path::Path::new(pinbin).exists() {
+            format!("Some({pinbin:?})")
+        } else {
+            "None".into()
+        };
+        let _ = writeln!(code, "    /// Pinocchio's model of the arm (saved by bench-prepare), if any.\n    pub const PINOCCHIO: Option<&str> = {pin};");
         let _ = writeln!(code, "    extern \"C\" {{");
         for f in funcs {
             let _ = writeln!(code, "        #[link_name = \"bench_{name}_{f}\"]\n        pub fn {f}(arg: *const *const f64, out: *mut f64);");

@@ -7,8 +7,11 @@
 //! medians of the per-round ratios; inputs pass through `black_box`.
 //!
 //! Prints one JSON object per line: `{"model", "function", "ours_ns",
-//! "nalgebra_ns", "casadi_ns", "ours_over_casadi", "ours_over_nalgebra"}`;
-//! xtask turns them into the report.
+//! "nalgebra_ns", "casadi_ns", "ours_over_casadi", "ours_over_nalgebra"}`,
+//! and for the arms with a URDF, when Pinocchio was found, `{"model",
+//! "pinocchio_function", "ours_ns", "pinocchio_ns", "ours_over_pinocchio",
+//! "max_rel_diff"}` (d): Pinocchio's algorithms (`pin` module) on the same
+//! state; xtask turns them into the report.
 
 // With no prepared models (a fresh clone) the benchmark code is unused.
 #![allow(unused, missing_docs)]
@@ -19,6 +22,8 @@ use std::time::{Duration, Instant};
 use nalgebra::{SMatrix, SVector};
 
 include!(concat!(env!("OUT_DIR"), "/models.rs"));
+
+mod pin;
 
 /// Collected result lines.
 #[derive(Default)]
@@ -54,6 +59,19 @@ impl Report {
         };
         self.lines.push(format!(
             "{{\"model\": \"{model}\", \"function\": \"{function}\", \"ours_ns\": {ours:.3}, \"nalgebra_ns\": {nal}, \"casadi_ns\": {cas:.3}, \"ours_over_casadi\": {r_cas:.4}, \"ours_over_nalgebra\": {r_nal}}}"
+        ));
+    }
+}
+
+impl Report {
+    /// One result line against Pinocchio: `[ours, pinocchio]` per round,
+    /// and the largest relative difference of the two results.
+    fn push_pinocchio(&mut self, model: &str, function: &str, rounds: &[Vec<f64>], diff: f64) {
+        let col = |k: usize| rounds.iter().map(|r| r[k]).collect::<Vec<f64>>();
+        let (ours, pin) = (median(col(0)), median(col(1)));
+        let ratio = median(rounds.iter().map(|r| r[0] / r[1]).collect());
+        self.lines.push(format!(
+            "{{\"model\": \"{model}\", \"pinocchio_function\": \"{function}\", \"ours_ns\": {ours:.3}, \"pinocchio_ns\": {pin:.3}, \"ours_over_pinocchio\": {ratio:.4}, \"max_rel_diff\": {diff:.2e}}}"
         ));
     }
 }
@@ -327,6 +345,49 @@ macro_rules! bench_model {
                 report.push(name, "riccati_jacobian_s", &rounds, false);
                 });
                 let _ = &mut out;
+                #[cfg(pinocchio)]
+                if let Some(arm) = $c::PINOCCHIO.and_then($crate::pin::Arm::load) {
+                    assert_eq!(arm.nv, N, "{name}: Pinocchio's model has {} joints", arm.nv);
+                    let flat = |m: &[[f64; N]]| m.iter().flatten().copied().collect::<Vec<f64>>();
+                    let mut buf = vec![0.0; S * S * S];
+                    // M: mass_matrix against crba
+                    arm.crba(&x, &mut buf);
+                    let diff = $crate::pin::max_rel_diff(&flat(&g::mass_matrix(&p, &q_arr)), &buf[..N * N]);
+                    let mut ours = || { black_box(g::mass_matrix(black_box(&p), black_box(&q_arr))); };
+                    let mut pin = || { arm.crba(black_box(&x), &mut buf); black_box(&buf); };
+                    report.push_pinocchio(name, "mass_matrix / crba", &time_set(&mut [&mut ours, &mut pin]), diff);
+                    // C: coriolis_matrix against computeCoriolisMatrix
+                    let mut buf = vec![0.0; S * S * S];
+                    arm.coriolis(&x, &mut buf);
+                    let diff = $crate::pin::max_rel_diff(&flat(&g::coriolis_matrix(&p, &q_arr, &dq_arr)), &buf[..N * N]);
+                    let mut ours = || { black_box(g::coriolis_matrix(black_box(&p), black_box(&q_arr), black_box(&dq_arr))); };
+                    let mut pin = || { arm.coriolis(black_box(&x), &mut buf); black_box(&buf); };
+                    report.push_pinocchio(name, "coriolis_matrix / computeCoriolisMatrix", &time_set(&mut [&mut ours, &mut pin]), diff);
+                    // G: gravity against computeGeneralizedGravity
+                    let mut buf = vec![0.0; S * S * S];
+                    arm.gravity(&x, &mut buf);
+                    let diff = $crate::pin::max_rel_diff(&g::gravity(&p, &q_arr), &buf[..N]);
+                    let mut ours = || { black_box(g::gravity(black_box(&p), black_box(&q_arr))); };
+                    let mut pin = || { arm.gravity(black_box(&x), &mut buf); black_box(&buf); };
+                    report.push_pinocchio(name, "gravity / computeGeneralizedGravity", &time_set(&mut [&mut ours, &mut pin]), diff);
+                    // q̈: dynamics against aba
+                    let mut buf = vec![0.0; S * S * S];
+                    arm.aba(&x, &u, &mut buf);
+                    let diff = $crate::pin::max_rel_diff(&g::dynamics(&p, &x, &u)[N..], &buf[..N]);
+                    let mut ours = || { black_box(g::dynamics(black_box(&p), black_box(&x), black_box(&u))); };
+                    let mut pin = || { arm.aba(black_box(&x), black_box(&u), &mut buf); black_box(&buf); };
+                    report.push_pinocchio(name, "dynamics / aba", &time_set(&mut [&mut ours, &mut pin]), diff);
+                    // Ṡ: riccati_rhs against the Eigen fixed-size RHS on crba and computeCoriolisMatrix
+                    let (qd, rd) = (p.diag_q(), p.diag_r());
+                    let mut buf = vec![0.0; S * S * S];
+                    if arm.riccati_rhs(&x, &s, qd.as_slice(), rd.as_slice(), &mut buf) {
+                        let n_r = S * (S + 1) / 2;
+                        let diff = $crate::pin::max_rel_diff(&g::riccati_rhs(&p, &x, &s), &buf[..n_r]);
+                        let mut ours = || { black_box(g::riccati_rhs(black_box(&p), black_box(&x), black_box(&s))); };
+                        let mut pin = || { arm.riccati_rhs(black_box(&x), black_box(&s), qd.as_slice(), rd.as_slice(), &mut buf); black_box(&buf); };
+                        report.push_pinocchio(name, "riccati_rhs / Eigen on crba + computeCoriolisMatrix", &time_set(&mut [&mut ours, &mut pin]), diff);
+                    }
+                }
             }
         }
     };

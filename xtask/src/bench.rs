@@ -13,7 +13,7 @@
 
 use std::fmt::Write as _;
 use std::fs;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use crate::{workspace_root, TaskError};
@@ -162,6 +162,7 @@ pub fn prepare() -> Result<(), TaskError> {
     let mut manifest = String::new();
     let mut stats = String::new();
     let mut jsons = Vec::new();
+    let mut joint_names = Vec::new();
     for (name, text) in &sources {
         let model_path = dir.join("models").join(format!("{name}.rs"));
         io(fs::write(&model_path, text), &model_path)?;
@@ -202,11 +203,15 @@ pub fn prepare() -> Result<(), TaskError> {
             .collect();
         let _ = writeln!(
             manifest,
-            "{name} {} {} {}",
+            "{name} {} {} {} {}",
             model.dof(),
             model.jacobians,
-            timed.join(",")
+            timed.join(","),
+            dir.join("pinocchio")
+                .join(format!("{name}.pinbin"))
+                .display()
         );
+        joint_names.push((name.clone(), model.joint_names.clone()));
         eprintln!(
             "{name}: generated in {:.3} s, {} bytes, release compile {:.2} s",
             gen_seconds,
@@ -222,8 +227,126 @@ pub fn prepare() -> Result<(), TaskError> {
         &dir,
     )?;
     io(fs::write(dir.join("prepare.jsonl"), stats), &dir)?;
+    let pinocchio = match prepare_pinocchio(&root, &dir, &joint_names) {
+        Ok(()) => "used".to_string(),
+        Err(why) => {
+            eprintln!("bench: the Pinocchio comparison is skipped: {why}");
+            format!("skipped: {why}")
+        }
+    };
+    io(fs::write(dir.join("pinocchio.txt"), pinocchio), &dir)?;
     io(fs::write(dir.join("manifest.txt"), manifest), &dir)?;
     Ok(())
+}
+
+/// The arms of the benchmark that have a URDF, for Pinocchio.
+const PINOCCHIO_URDFS: [(&str, &str); 2] = [("ur5", "ur5_robot.urdf"), ("panda", "panda.urdf")];
+
+/// Prepares the Pinocchio column: the arms' models saved by Pinocchio's
+/// Python parser (joints off the imported chain locked), and
+/// bench/pinocchio/harness.cpp compiled against the `pin` wheel's headers
+/// and Eigen into target/bench/pinocchio/libbench_pin.a. `Err` says why it
+/// cannot be done here (the benchmark then runs without it).
+fn prepare_pinocchio(
+    root: &Path,
+    dir: &Path,
+    joint_names: &[(String, Vec<String>)],
+) -> Result<(), String> {
+    let pdir = dir.join("pinocchio");
+    let _ = fs::remove_file(pdir.join("link.txt"));
+    fs::create_dir_all(&pdir).map_err(|e| format!("{}: {e}", pdir.display()))?;
+    let python = crate::ensure_venv().map_err(|e| e.to_string())?;
+    let run_py = |code: &str, args: &[String]| -> Result<String, String> {
+        let out = std::process::Command::new(&python)
+            .arg("-c")
+            .arg(code)
+            .args(args)
+            .output()
+            .map_err(|e| format!("python: {e}"))?;
+        if out.status.success() {
+            Ok(String::from_utf8_lossy(&out.stdout).trim().to_string())
+        } else {
+            Err(String::from_utf8_lossy(&out.stderr).trim().to_string())
+        }
+    };
+    let prefix = PathBuf::from(run_py(
+        "import sysconfig, os; print(os.path.join(sysconfig.get_paths()['purelib'], 'cmeel.prefix'))",
+        &[],
+    )?);
+    if !prefix.join("include/pinocchio/algorithm/crba.hpp").exists() {
+        return Err(format!("no Pinocchio headers under {}", prefix.display()));
+    }
+    let eigen = [
+        prefix.join("include/eigen3"),
+        PathBuf::from("/usr/include/eigen3"),
+    ]
+    .into_iter()
+    .find(|p| p.join("Eigen/Dense").exists())
+    .ok_or("no Eigen headers (install Debian's libeigen3-dev)")?;
+    let save = "import sys, pinocchio as pin\n\
+        full = pin.buildModelFromUrdf(sys.argv[1])\n\
+        keep = sys.argv[3:]\n\
+        lock = [j for j in range(1, full.njoints) if full.names[j] not in keep]\n\
+        red = pin.buildReducedModel(full, lock, pin.neutral(full))\n\
+        assert [red.names[j] for j in range(1, red.njoints)] == keep, 'joint order differs'\n\
+        red.saveToBinary(sys.argv[2])";
+    for (name, urdf) in PINOCCHIO_URDFS {
+        let Some((_, joints)) = joint_names.iter().find(|(n, _)| n == name) else {
+            continue;
+        };
+        let mut args = vec![
+            root.join("arm-models/urdf")
+                .join(urdf)
+                .display()
+                .to_string(),
+            pdir.join(format!("{name}.pinbin")).display().to_string(),
+        ];
+        args.extend(joints.iter().cloned());
+        run_py(save, &args).map_err(|e| format!("{name}: {e}"))?;
+    }
+    let src = root.join("bench/pinocchio/harness.cpp");
+    let lib = pdir.join("libbench_pin.a");
+    let stale = |a: &Path, b: &Path| {
+        let t = |p: &Path| fs::metadata(p).and_then(|m| m.modified()).ok();
+        t(a).zip(t(b)).is_none_or(|(a, b)| a <= b)
+    };
+    if stale(&lib, &src) {
+        eprintln!("bench: compiling the Pinocchio harness (a few minutes)");
+        let obj = pdir.join("harness.o");
+        let status = std::process::Command::new("g++")
+            .args(["-std=c++17", "-O3", "-DNDEBUG", "-fPIC", "-c"])
+            .args([
+                "-DBOOST_MPL_LIMIT_LIST_SIZE=30",
+                "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+                "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",
+                "-DBOOST_FUSION_INVOKE_MAX_ARITY=12",
+                "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION",
+            ])
+            .arg(format!("-I{}", prefix.join("include").display()))
+            .arg(format!("-I{}", eigen.display()))
+            .arg(&src)
+            .arg("-o")
+            .arg(&obj)
+            .status()
+            .map_err(|e| format!("g++: {e}"))?;
+        if !status.success() {
+            return Err(format!("g++ failed on {}", src.display()));
+        }
+        let status = std::process::Command::new("ar")
+            .arg("rcs")
+            .arg(&lib)
+            .arg(&obj)
+            .status()
+            .map_err(|e| format!("ar: {e}"))?;
+        if !status.success() {
+            return Err("ar failed".into());
+        }
+    }
+    fs::write(
+        pdir.join("link.txt"),
+        prefix.join("lib").display().to_string(),
+    )
+    .map_err(|e| format!("{}: {e}", pdir.display()))
 }
 
 /// The parameters CasADi's functions take: the model's, then Q's and R's
@@ -351,6 +474,8 @@ pub fn bench() -> Result<(), TaskError> {
     let mut md = String::new();
     let mut misses = Vec::new();
     timing_table(&mut md, &mut misses, &results, &prepare, &casadi);
+    let pinocchio = fs::read_to_string(dir.join("pinocchio.txt")).unwrap_or_default();
+    pinocchio_table(&mut md, &results, &pinocchio);
     generation_table(&mut md, &mut misses, &prepare);
     let _ = writeln!(md, "\n## Targets\n");
     if misses.is_empty() {
@@ -449,6 +574,41 @@ fn timing_table(
                 }
             }
         }
+    }
+}
+
+/// The generated functions against Pinocchio's algorithms on the same
+/// state, interleaved in one run, with the largest relative difference of
+/// the results (a comparison only counts when they agree).
+fn pinocchio_table(md: &mut String, results: &str, status: &str) {
+    let rows: Vec<&str> = results
+        .lines()
+        .filter(|l| field(l, "pinocchio_function").is_some())
+        .collect();
+    if rows.is_empty() {
+        let why = status
+            .strip_prefix("skipped: ")
+            .unwrap_or("Pinocchio was not found");
+        let _ = writeln!(*md, "\nAgainst Pinocchio: skipped in this run ({why}).");
+        return;
+    }
+    let _ = writeln!(
+        *md,
+        "\nAgainst Pinocchio (the `pin` wheel's C++ library, `-O3`, same state, interleaved rounds):\n\n\
+         | model | ours / Pinocchio | ours ns | Pinocchio ns | ours/Pinocchio | max rel. difference |\n|---|---|---|---|---|---|"
+    );
+    for l in rows {
+        let num = |k: &str| field(l, k).unwrap_or("?");
+        let ratio: f64 = num("ours_over_pinocchio").parse().unwrap_or(f64::NAN);
+        let _ = writeln!(
+            *md,
+            "| {} | {} | {} | {} | {ratio:.2} | {} |",
+            num("model"),
+            num("pinocchio_function"),
+            num("ours_ns"),
+            num("pinocchio_ns"),
+            num("max_rel_diff"),
+        );
     }
 }
 
