@@ -314,7 +314,7 @@ fn prepare_pinocchio(
         eprintln!("bench: compiling the Pinocchio harness (a few minutes)");
         let obj = pdir.join("harness.o");
         let status = std::process::Command::new("g++")
-            .args(["-std=c++17", "-O3", "-DNDEBUG", "-fPIC", "-c"])
+            .args(["-std=c++17", "-O3", "-DNDEBUG", "-fPIC", "-w", "-c"])
             .args([
                 "-DBOOST_MPL_LIMIT_LIST_SIZE=30",
                 "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
@@ -475,7 +475,7 @@ pub fn bench() -> Result<(), TaskError> {
     let mut misses = Vec::new();
     timing_table(&mut md, &mut misses, &results, &prepare, &casadi);
     let pinocchio = fs::read_to_string(dir.join("pinocchio.txt")).unwrap_or_default();
-    pinocchio_table(&mut md, &results, &pinocchio);
+    pinocchio_table(&mut md, &mut misses, &results, &pinocchio);
     generation_table(&mut md, &mut misses, &prepare);
     let _ = writeln!(md, "\n## Targets\n");
     if misses.is_empty() {
@@ -580,7 +580,7 @@ fn timing_table(
 /// The generated functions against Pinocchio's algorithms on the same
 /// state, interleaved in one run, with the largest relative difference of
 /// the results (a comparison only counts when they agree).
-fn pinocchio_table(md: &mut String, results: &str, status: &str) {
+fn pinocchio_table(md: &mut String, misses: &mut Vec<String>, results: &str, status: &str) {
     let rows: Vec<&str> = results
         .lines()
         .filter(|l| field(l, "pinocchio_function").is_some())
@@ -600,6 +600,24 @@ fn pinocchio_table(md: &mut String, results: &str, status: &str) {
     for l in rows {
         let num = |k: &str| field(l, k).unwrap_or("?");
         let ratio: f64 = num("ours_over_pinocchio").parse().unwrap_or(f64::NAN);
+        let (model, function) = (num("model"), num("pinocchio_function"));
+        if num("max_rel_diff").parse::<f64>().is_ok_and(|d| d > 1e-9) {
+            misses.push(format!(
+                "{model} {function}: the results differ by {} (relative)",
+                num("max_rel_diff")
+            ));
+        }
+        // the performance issue's targets against Pinocchio
+        let target = match (model, function.split(' ').next()) {
+            (_, Some("riccati_rhs")) => Some(0.5),
+            ("panda", Some("mass_matrix")) => Some(0.5),
+            _ => None,
+        };
+        if let Some(t) = target.filter(|&t| ratio > t) {
+            misses.push(format!(
+                "{model} {function}: ours/Pinocchio = {ratio:.2} > {t}"
+            ));
+        }
         let _ = writeln!(
             *md,
             "| {} | {} | {} | {} | {ratio:.2} | {} |",
