@@ -219,6 +219,7 @@ pub fn prepare() -> Result<(), TaskError> {
             compile_seconds
         );
     }
+    scale_chains(&dir, &mut stats)?;
     let peak = peak_memory_kib().map_or("null".into(), |k| k.to_string());
     let _ = writeln!(stats, "{{\"generator_peak_memory_kib\": {peak}}}");
     let casadi_counts = casadi_codegen(&root, &dir, &jsons)?;
@@ -236,6 +237,45 @@ pub fn prepare() -> Result<(), TaskError> {
     };
     io(fs::write(dir.join("pinocchio.txt"), pinocchio), &dir)?;
     io(fs::write(dir.join("manifest.txt"), manifest), &dir)?;
+    Ok(())
+}
+
+/// Joints of the generic spatial chains of the scale targets.
+const SCALE_CHAINS: [usize; 3] = [7, 10, 14];
+
+/// The generic spatial chains (generated here, not committed, not timed
+/// per call): generation time, file size, operations of `riccati_rhs` and
+/// a release compile of each module, for the scale targets.
+fn scale_chains(dir: &Path, stats: &mut String) -> Result<(), TaskError> {
+    let sdir = dir.join("scale");
+    io(fs::create_dir_all(&sdir), &sdir)?;
+    for n in SCALE_CHAINS {
+        let name = format!("chain{n}");
+        let start = Instant::now();
+        let text = spatial_chain_model(n);
+        let module = riccati_core::generate_from_file(&text)
+            .map_err(|e| TaskError::BadInput(e.render(&name)))?
+            .remove(0);
+        let file = module.to_file_text(&format!("bench::spatial_chain_model({n})"));
+        let gen_seconds = start.elapsed().as_secs_f64();
+        let rs = sdir.join(format!("{name}.rs"));
+        io(fs::write(&rs, &file), &rs)?;
+        let compile_seconds = release_compile(&sdir, &name, &rs)?;
+        let ops = module
+            .stats
+            .iter()
+            .find(|(f, _)| f == "riccati_rhs")
+            .map_or(0, |(_, o)| o.total());
+        let _ = writeln!(
+            stats,
+            "{{\"model\": \"{name}\", \"dof\": {n}, \"generation_seconds\": {gen_seconds:.4}, \"file_bytes\": {}, \"compile_seconds\": {compile_seconds:.3}, \"riccati_rhs_ops\": {ops}}}",
+            file.len()
+        );
+        eprintln!(
+            "{name}: generated in {gen_seconds:.3} s, {} bytes, riccati_rhs {ops} ops, release compile {compile_seconds:.2} s",
+            file.len()
+        );
+    }
     Ok(())
 }
 
@@ -649,12 +689,15 @@ fn generation_table(md: &mut String, misses: &mut Vec<String>, prepare: &str) {
             .and_then(|v| v.parse().ok())
             .unwrap_or(f64::NAN);
         let m = field(l, "model").unwrap_or("?");
+        let ops = field(l, "riccati_rhs_ops")
+            .map_or(String::new(), |o| format!(" (riccati_rhs {o} ops)"));
         let _ = writeln!(
             *md,
-            "| {m} | {} | {gen:.3} s | {:.0} KiB | {comp:.2} s |",
+            "| {m}{ops} | {} | {gen:.3} s | {:.0} KiB | {comp:.2} s |",
             field(l, "dof").unwrap_or("?"),
             bytes / 1024.0
         );
+        scale_targets(misses, m, gen, comp, field(l, "riccati_rhs_ops"));
         if m == "nlink7" {
             if gen > 5.0 {
                 misses.push(format!("nlink7 generation {gen:.2} s > 5 s"));
@@ -674,6 +717,32 @@ fn generation_table(md: &mut String, misses: &mut Vec<String>, prepare: &str) {
         );
         if p.parse::<f64>().is_ok_and(|k| k > 1024.0 * 1024.0) {
             misses.push(format!("generator memory {p} KiB > 1 GiB"));
+        }
+    }
+}
+
+/// The scale targets of the performance issue on the generic chains:
+/// `riccati_rhs` ≤ 12 k operations at 7 joints and ≤ 80 k at 14 (growth no
+/// worse than n³ between them), a 14-joint module generated in ≤ 10 s and
+/// compiled in ≤ 60 s at opt-level 3.
+fn scale_targets(misses: &mut Vec<String>, m: &str, gen: f64, comp: f64, ops: Option<&str>) {
+    let ops: Option<f64> = ops.and_then(|o| o.parse().ok());
+    let limit = match m {
+        "chain7" => Some(12_000.0),
+        "chain14" => Some(80_000.0),
+        _ => None,
+    };
+    if let (Some(o), Some(l)) = (ops, limit) {
+        if o > l {
+            misses.push(format!("{m} riccati_rhs: {o} ops > {l}"));
+        }
+    }
+    if m == "chain14" {
+        if gen > 10.0 {
+            misses.push(format!("chain14 generation {gen:.1} s > 10 s"));
+        }
+        if comp > 60.0 {
+            misses.push(format!("chain14 release compile {comp:.0} s > 60 s"));
         }
     }
 }
