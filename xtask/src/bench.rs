@@ -260,7 +260,7 @@ fn scale_chains(dir: &Path, stats: &mut String) -> Result<(), TaskError> {
         let gen_seconds = start.elapsed().as_secs_f64();
         let rs = sdir.join(format!("{name}.rs"));
         io(fs::write(&rs, &file), &rs)?;
-        let compile_seconds = release_compile(&sdir, &name, &rs)?;
+        let compile_seconds = release_compile(dir, &name, &rs)?;
         let ops = module
             .stats
             .iter()
