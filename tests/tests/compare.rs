@@ -159,3 +159,38 @@ u1 = -3*q1 - 5*(S12*(q1 - sin(t)) + S22*(dq1 - cos(t)))
         .expect("a G1 row");
     assert_eq!(g.verdict, Verdict::Mismatch, "{g:?}");
 }
+
+/// Every kind of line mistake beyond the names: each is reported at its
+/// line and column, after the paper's hand file (64 lines) plus that line.
+#[test]
+fn line_mistakes_are_located() {
+    let paper =
+        std::fs::read_to_string(xtask::workspace_root().join("arm-models/hand/cylindrical.hand"))
+            .unwrap();
+    let dir = std::env::temp_dir().join(format!("compare-lines-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let line = paper.lines().count() + 1;
+    let cases = [
+        ("u7 = 1", 1, "there is no input u7: this model has u1..u3"),
+        ("u1 = 1", 1, "u1 is given twice"),
+        ("M = [[1, 2], [3, 4]]", 1, "M must be 3×3 for this model"),
+        ("G = [0, 0, 0]", 1, "G is given twice"),
+        ("dS11 * dS11 = 0", 1, "dSij must appear linearly with a constant coefficient"),
+        ("q1 = 0", 1, "an equation must define u1.., M, C, G, A, B or contain one dSij"),
+        ("let w = qq + 1", 9, "unknown symbol `qq`: expected a joint, a velocity, a parameter, Sij, t or a `let` name"),
+    ];
+    for (k, (extra, col, message)) in cases.into_iter().enumerate() {
+        let file = dir.join(format!("case{k}.hand"));
+        std::fs::write(&file, format!("{paper}{extra}\n")).unwrap();
+        let e = match compare_model("cylindrical", Some(&file)) {
+            Err(TaskError::BadInput(s)) => s,
+            other => panic!(
+                "{extra}: expected a bad-input error, got {:?}",
+                other.map(|_| ())
+            ),
+        };
+        let want = format!("{}:{line}:{col}: {message}", file.display());
+        assert!(e.lines().any(|l| l == want), "{extra}: {e}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

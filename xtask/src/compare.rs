@@ -283,9 +283,10 @@ fn s_index(name: &str, prefix: &str) -> Option<(usize, usize)> {
     Some((i, j))
 }
 
+/// A mistake in one line of a hand file: its column and what is wrong.
+type LineError = (usize, String);
+
 struct Resolver<'a> {
-    file: &'a str,
-    line: usize,
     lets: &'a HashMap<String, Id>,
     known: &'a HashMap<String, Id>,
     s: &'a [Id],
@@ -293,11 +294,25 @@ struct Resolver<'a> {
     unknown: Option<Sym>,
 }
 
-impl Resolver<'_> {
-    /// `e` lowered with this line's names, errors as `file:line:col: message`.
-    fn lower(&mut self, ctx: &mut Ctx, e: &Expr) -> Result<Id, String> {
-        resolve::lower(ctx, e, self)
-            .map_err(|er| err_at(self.file, self.line, span_col(er.span), er.message))
+impl<'a> Resolver<'a> {
+    fn new(
+        lets: &'a HashMap<String, Id>,
+        known: &'a HashMap<String, Id>,
+        s: &'a [Id],
+        state: usize,
+    ) -> Resolver<'a> {
+        Resolver {
+            lets,
+            known,
+            s,
+            state,
+            unknown: None,
+        }
+    }
+
+    /// `e` lowered with this line's names.
+    fn lower(&mut self, ctx: &mut Ctx, e: &Expr) -> Result<Id, LineError> {
+        resolve::lower(ctx, e, self).map_err(|er| (span_col(er.span), er.message))
     }
 }
 
@@ -545,24 +560,6 @@ impl Hand {
             errs: Vec::new(),
         };
         let mut lets: HashMap<String, Id> = HashMap::new();
-        fn resolver<'a>(
-            file: &'a str,
-            lets: &'a HashMap<String, Id>,
-            known: &'a HashMap<String, Id>,
-            s: &'a [Id],
-            state: usize,
-            line: usize,
-        ) -> Resolver<'a> {
-            Resolver {
-                file,
-                line,
-                lets,
-                known,
-                s,
-                state,
-                unknown: None,
-            }
-        }
         if let Some((refs, line, span)) = &parsed.reference {
             if refs.len() != ns {
                 hand.errs.push(err_at(
@@ -573,46 +570,30 @@ impl Hand {
                 ));
             }
             for e in refs {
-                match resolver(hand_label, &lets, known, &sys.s_packed, ns, *line).lower(ctx, e) {
+                match Resolver::new(&lets, known, &sys.s_packed, ns).lower(ctx, e) {
                     Ok(id) => hand.reference.push(id),
-                    Err(e) => hand.errs.push(e),
+                    Err((col, msg)) => hand.errs.push(err_at(hand_label, *line, col, msg)),
                 }
             }
         }
         for hl in &parsed.lines {
-            let at = |col: usize, msg: String| {
-                if msg.starts_with(hand_label) {
-                    msg
-                } else {
-                    err_at(hand_label, hl.line, col, msg)
-                }
-            };
+            let mut r = Resolver::new(&lets, known, &sys.s_packed, ns);
             let result = match &hl.kind {
-                HandKind::Let(name, e) => {
-                    let id = resolver(hand_label, &lets, known, &sys.s_packed, ns, hl.line)
-                        .lower(ctx, e);
-                    id.map(|id| {
+                HandKind::Let(name, e) => match r.lower(ctx, e) {
+                    Ok(id) => {
                         lets.insert(name.clone(), id);
-                    })
-                }
+                        Ok(())
+                    }
+                    Err(e) => Err(vec![e]),
+                },
                 HandKind::Matrix(name, v, span) => {
-                    let mut r = resolver(hand_label, &lets, known, &sys.s_packed, ns, hl.line);
-                    hand.matrix(ctx, &mut r, name, v, n, hl.line)
-                        .map_err(|what| at(span_col(*span), what))
+                    hand.matrix(ctx, &mut r, name, v, n, hl.line, span_col(*span))
                 }
-                HandKind::Control(k, e) => {
-                    let mut r = resolver(hand_label, &lets, known, &sys.s_packed, ns, hl.line);
-                    hand.control(ctx, &mut r, *k, e, n, hl.line)
-                        .map_err(|e| at(1, e))
-                }
-                HandKind::Riccati(l, rhs) => {
-                    let mut r = resolver(hand_label, &lets, known, &sys.s_packed, ns, hl.line);
-                    hand.equation(ctx, &mut r, l, rhs, hl.line)
-                        .map_err(|e| at(1, e))
-                }
+                HandKind::Control(k, e) => hand.control(ctx, &mut r, *k, e, n, hl.line),
+                HandKind::Riccati(l, rhs) => hand.equation(ctx, &mut r, l, rhs, hl.line),
             };
-            if let Err(e) = result {
-                hand.errs.push(e);
+            for (col, msg) in result.err().into_iter().flatten() {
+                hand.errs.push(err_at(hand_label, hl.line, col, msg));
             }
         }
         hand.check_complete(ctx, parsed, ns, hand_text, hand_label);
@@ -623,8 +604,9 @@ impl Hand {
         }
     }
 
-    /// `M`, `C`, `G`, `A` or `B`, checked against the model's shape; the
-    /// error is the message without its location.
+    /// `M`, `C`, `G`, `A` or `B`, checked against the model's shape (a
+    /// shape error at `col`, the name's column).
+    #[allow(clippy::too_many_arguments)]
     fn matrix(
         &mut self,
         ctx: &mut Ctx,
@@ -633,7 +615,8 @@ impl Hand {
         v: &Value,
         n: usize,
         line: usize,
-    ) -> Result<(), String> {
+        col: usize,
+    ) -> Result<(), Vec<LineError>> {
         let ns = 2 * n;
         let (rows, cols) = match name {
             "M" | "C" => (n, n),
@@ -647,13 +630,14 @@ impl Hand {
             } else {
                 format!("{rows}×{cols}")
             };
-            format!("{name} must be {what} for this model")
+            vec![(col, format!("{name} must be {what} for this model"))]
         };
         let list = match v {
             Value::List(items, _) if items.len() == rows => items,
             _ => return Err(shape_err()),
         };
         let mut m = Vec::new();
+        let mut errs = Vec::new();
         for item in list {
             let row: Vec<&Expr> = match (item, cols) {
                 (Value::Expr(e, _), 0) => vec![e],
@@ -673,15 +657,19 @@ impl Hand {
             for e in row {
                 match r.lower(ctx, e) {
                     Ok(id) => ids.push(id),
-                    Err(e) => self.errs.push(e),
+                    Err(e) => errs.push(e),
                 }
             }
             m.push(ids);
         }
         if self.matrices.insert(name.to_string(), (m, line)).is_some() {
-            return Err(format!("{name} is given twice"));
+            errs.push((col, format!("{name} is given twice")));
         }
-        Ok(())
+        if errs.is_empty() {
+            Ok(())
+        } else {
+            Err(errs)
+        }
     }
 
     /// `uK = expr`.
@@ -693,13 +681,16 @@ impl Hand {
         e: &Expr,
         n: usize,
         line: usize,
-    ) -> Result<(), String> {
+    ) -> Result<(), Vec<LineError>> {
         if k < 1 || k > n {
-            return Err(format!("there is no input u{k}: this model has u1..u{n}"));
+            return Err(vec![(
+                1,
+                format!("there is no input u{k}: this model has u1..u{n}"),
+            )]);
         }
-        let id = r.lower(ctx, e)?;
+        let id = r.lower(ctx, e).map_err(|e| vec![e])?;
         if self.controls.insert(k - 1, (id, line)).is_some() {
-            return Err(format!("u{k} is given twice"));
+            return Err(vec![(1, format!("u{k} is given twice"))]);
         }
         Ok(())
     }
@@ -712,16 +703,17 @@ impl Hand {
         l: &Expr,
         rhs: &Expr,
         line: usize,
-    ) -> Result<(), String> {
-        let lo = r.lower(ctx, l)?;
-        let ro = r.lower(ctx, rhs)?;
+    ) -> Result<(), Vec<LineError>> {
+        let fail = |msg: &str| Err(vec![(1, msg.to_string())]);
+        let lo = r.lower(ctx, l).map_err(|e| vec![e])?;
+        let ro = r.lower(ctx, rhs).map_err(|e| vec![e])?;
         let Some(unknown) = r.unknown else {
-            return Err("an equation must define u1.., M, C, G, A, B or contain one dSij".into());
+            return fail("an equation must define u1.., M, C, G, A, B or contain one dSij");
         };
         let eq = ctx.sub(lo, ro);
         let coef = ctx.diff(eq, unknown);
         let Some(c) = ctx.as_const(coef).filter(|c| !c.is_zero()) else {
-            return Err("dSij must appear linearly with a constant coefficient".into());
+            return fail("dSij must appear linearly with a constant coefficient");
         };
         let zero = ctx.int(0);
         let rest = ctx.substitute(eq, &HashMap::from([(unknown, zero)]));
@@ -729,7 +721,7 @@ impl Hand {
         let sdot = ctx.scale(neg, c.recip().expect("non-zero"));
         let k: usize = ctx.symbol_name(unknown)[2..].parse().expect("dS index");
         if self.riccati.insert(k, (sdot, line)).is_some() {
-            return Err("this dSij is given twice".into());
+            return fail("this dSij is given twice");
         }
         Ok(())
     }
