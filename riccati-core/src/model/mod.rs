@@ -220,6 +220,11 @@ impl Lowerer<'_> {
         resolve::lower(self.ctx, e, &mut self.names)
     }
 
+    /// What a per-joint list holds, for shape errors.
+    pub fn joint_unit(&self) -> String {
+        format!("one per joint of [{}]", self.names.joints.join(", "))
+    }
+
     /// The finite value of a constant expression.
     pub fn constant(&mut self, e: &Expr) -> Result<f64, Error> {
         resolve::constant(self.ctx, e, &mut self.names)
@@ -504,8 +509,7 @@ fn lower_mass(
     let Some(def_mass) = &def.mass else {
         return (mass, potential);
     };
-    let joint_unit = format!("one per joint of [{}]", low.names.joints.join(", "));
-    let rows = match matrix(&def_mass.value, n, "mass", &joint_unit) {
+    let rows = match matrix(&def_mass.value, n, "mass", &low.joint_unit()) {
         Ok(rows) => rows,
         Err(e) => {
             errs.push(e);
@@ -545,8 +549,7 @@ fn lower_coriolis(
     errs: &mut Errors,
 ) -> Option<Vec<Vec<Id>>> {
     let c = def.coriolis.as_ref()?;
-    let joint_unit = format!("one per joint of [{}]", low.names.joints.join(", "));
-    match matrix(&c.value, n, "coriolis", &joint_unit) {
+    match matrix(&c.value, n, "coriolis", &low.joint_unit()) {
         Ok(rows) => {
             let (c, text, _) = lower_matrix(low, &rows, Scope::States, errs);
             source.coriolis = Some(text);
@@ -569,9 +572,8 @@ fn lower_gravity(
     errs: &mut Errors,
 ) -> Option<Vec<Id>> {
     if let Some(g) = &def.gravity {
-        let joint_unit = format!("one per joint of [{}]", low.names.joints.join(", "));
         let mut gravity = Vec::new();
-        match vector(&g.value, n, "gravity", &joint_unit) {
+        match vector(&g.value, n, "gravity", &low.joint_unit()) {
             Ok(items) => {
                 source.gravity = Some(items.iter().map(|(_, t)| t.to_string()).collect());
                 for (e, _) in items {
@@ -682,7 +684,7 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         joints.join(", "),
         velocities.join(", ")
     );
-    let joint_unit = format!("one per joint of [{}]", joints.join(", "));
+    let joint_unit = low.joint_unit();
     let q_weight = weight(
         &mut low,
         &def.q_weight.value,

@@ -85,17 +85,15 @@ const FIELDS: [&str; 14] = [
 pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors> {
     let tokens: Vec<TokenTree> = input.into_iter().collect();
     let (docs, rest) = leading_docs(&tokens)?;
-    let rec = Record::parse(rest.to_vec(), block_span, &FIELDS, None)?;
-    // Missing fields are reported at the arm's name when it has one.
-    let rec = match rec.field("name", false, &mut Errors::default(), |v, _| match v {
-        [TokenTree::Ident(id)] => Ok(id.clone()),
-        _ => Err(Errors::default()),
-    }) {
-        Some(f) => rec.owned_by(format!("arm `{}`", f.value), f.value.span()),
-        None => rec.owned_by("this arm", block_span),
-    };
+    let rec =
+        Record::parse(rest.to_vec(), block_span, &FIELDS, None)?.owned_by("this arm", block_span);
     let mut errs = Errors::default();
     let name = rec.field("name", true, &mut errs, |v, _| Ok(arm_name(v)?));
+    // The other missing fields are reported at the arm's name when it has one.
+    let rec = match &name {
+        Some(f) => rec.owned_by(format!("arm `{}`", f.value), f.value.span()),
+        None => rec,
+    };
     let joints = rec.field("joints", true, &mut errs, joint_list);
     let params = rec.field("params", false, &mut errs, param_list);
     let kinematics = rec.field("kinematics", false, &mut errs, parse_kinematics);
