@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{CommandFactory, Parser, Subcommand, ValueEnum};
 use xtask::{generate_model_file, generate_workspace, TaskError};
 
 /// The workspace's tasks. Invalid model text exits with code 2 and
@@ -265,14 +265,12 @@ fn one_line(e: &clap::Error, args: &[String]) -> String {
         .collect();
     let first = first.join(" ");
     let first = first.trim_start_matches("error: ");
+    let tasks = Cli::command();
     let task = args
         .iter()
         .skip(1)
         .find(|a| !a.starts_with('-'))
-        .filter(|a| {
-            Cli::try_parse_from(["cargo xtask", a.as_str(), "--help"])
-                .is_err_and(|e| e.kind() == clap::error::ErrorKind::DisplayHelp)
-        });
+        .filter(|a| tasks.find_subcommand(a.as_str()).is_some());
     match task {
         Some(t) => format!("{first}; see `cargo xtask {t} --help`"),
         None => format!("{first}; see `cargo xtask --help`"),

@@ -189,8 +189,13 @@ fn xml_tags(text: &str, from: usize) -> impl Iterator<Item = (usize, &str)> + '_
     })
 }
 
+/// Bad input at the first place `needle` stands in the text.
 fn bad(file: &str, text: &str, needle: &str, msg: String) -> TaskError {
-    let (l, c) = locate(text, needle);
+    bad_at(file, locate(text, needle), msg)
+}
+
+/// Bad input at a 1-based line and column: `file:line:col: message`.
+fn bad_at(file: &str, (l, c): (usize, usize), msg: impl std::fmt::Display) -> TaskError {
     TaskError::BadInput(format!("{file}:{l}:{c}: {msg}"))
 }
 
@@ -426,8 +431,7 @@ fn nth_tag(text: &str, tag: &str, k: usize, pred: impl Fn(&str) -> bool) -> (usi
 /// numbers, a joint whose parent is its child, a link that is the child of
 /// two joints, and cycles (which would otherwise loop forever).
 fn check_structure(robot: &urdf_rs::Robot, file: &str, text: &str) -> Result<(), TaskError> {
-    let at =
-        |(l, c): (usize, usize), msg: String| TaskError::BadInput(format!("{file}:{l}:{c}: {msg}"));
+    let at = |lc: (usize, usize), msg: String| bad_at(file, lc, msg);
     let joint_tag = |k: usize| joint_tag(text, k);
     let link_tag = |k: usize| nth_tag(text, "<link", k, |_| true);
     if !safe_name(&robot.name) {
@@ -503,8 +507,7 @@ fn joint_tag(text: &str, k: usize) -> (usize, usize) {
 
 /// Every link's `<inertial>`: finite, a non-negative mass, a rigid body's inertia.
 fn check_inertials(robot: &urdf_rs::Robot, file: &str, text: &str) -> Result<(), TaskError> {
-    let at =
-        |(l, c): (usize, usize), msg: String| TaskError::BadInput(format!("{file}:{l}:{c}: {msg}"));
+    let at = |lc: (usize, usize), msg: String| bad_at(file, lc, msg);
     let link_tag = |k: usize| nth_tag(text, "<link", k, |_| true);
     for (k, l) in robot.links.iter().enumerate() {
         let i = &l.inertial;
@@ -548,8 +551,7 @@ fn check_joint_tree<'r>(
     file: &str,
     text: &str,
 ) -> Result<HashMap<&'r str, usize>, TaskError> {
-    let at =
-        |(l, c): (usize, usize), msg: String| TaskError::BadInput(format!("{file}:{l}:{c}: {msg}"));
+    let at = |lc: (usize, usize), msg: String| bad_at(file, lc, msg);
     let joint_tag = |k: usize| joint_tag(text, k);
     let mut parent_of: HashMap<&str, usize> = HashMap::new();
     for (k, j) in robot.joints.iter().enumerate() {
@@ -741,10 +743,10 @@ fn read_urdf(urdf_path: &Path, file: &str) -> Result<(String, urdf_rs::Robot), T
         }
     };
     if let Some((l, c, msg)) = xml_structure_error(&text) {
-        return Err(TaskError::BadInput(format!("{file}:{l}:{c}: {msg}")));
+        return Err(bad_at(file, (l, c), msg));
     }
     if let Some((l, c, msg)) = missing_attribute(&text) {
-        return Err(TaskError::BadInput(format!("{file}:{l}:{c}: {msg}")));
+        return Err(bad_at(file, (l, c), msg));
     }
     let robot = urdf_rs::read_from_string(&text).map_err(|e| {
         let msg = e.to_string();
@@ -772,19 +774,14 @@ fn read_urdf(urdf_path: &Path, file: &str) -> Result<(String, urdf_rs::Robot), T
             .or_else(|| Some((num("Line:")?.max(1), num("Column:")?.max(1))))
             .or_else(|| failing_element(&text))
             .unwrap_or((1, 1));
-        TaskError::BadInput(format!(
-            "{file}:{l}:{c}: malformed URDF: {}",
-            msg.replace(['\n', '\r'], " ")
-        ))
+        bad_at(
+            file,
+            (l, c),
+            format!("malformed URDF: {}", msg.replace(['\n', '\r'], " ")),
+        )
     })?;
     if robot.links.is_empty() {
-        return Err(TaskError::BadInput(format!(
-            "{file}:{}: the URDF has no links",
-            {
-                let (l, c) = locate(&text, "<robot");
-                format!("{l}:{c}")
-            }
-        )));
+        return Err(bad(file, &text, "<robot", "the URDF has no links".into()));
     }
     Ok((text, robot))
 }
@@ -868,8 +865,8 @@ impl<'r> Chain<'r> {
                 let (l, c) = roots
                     .get(1)
                     .map_or((1, 1), |r| locate(text, &format!("name=\"{r}\"")));
-                return Err(TaskError::BadInput(format!(
-                    "{file}:{l}:{c}: the links do not form one tree (roots: {}); attach every link but one by a joint",
+                return Err(bad_at(file, (l, c), format!(
+                    "the links do not form one tree (roots: {}); attach every link but one by a joint",
                     roots.join(", ")
                 )));
             }
@@ -937,10 +934,12 @@ impl<'r> Chain<'r> {
             .filter(|j| is_moving(&j.joint_type))
             .collect();
         if moving.is_empty() {
-            let (l, c) = locate(text, &format!("name=\"{tip}\""));
-            return Err(TaskError::BadInput(format!(
-                "{file}:{l}:{c}: no moving joint between the root `{root}` and the tip `{tip}`"
-            )));
+            return Err(bad(
+                file,
+                text,
+                &format!("name=\"{tip}\""),
+                format!("no moving joint between the root `{root}` and the tip `{tip}`"),
+            ));
         }
         Ok(Chain {
             root,
@@ -1221,7 +1220,7 @@ fn with_bandwidth_r(
                 (l, c, String::new())
             }
         };
-        TaskError::BadInput(format!("{file}:{l}:{c}: the chain of this URDF is not a valid arm: {why}{joint}"))
+        bad_at(file, (l, c), format!("the chain of this URDF is not a valid arm: {why}{joint}"))
     })?;
     let r_text: Vec<String> = r.iter().map(|v| format!("{v:e}")).collect();
     let placeholder = format!("    r_weight: [{}],\n", r_placeholder.join(", "));
