@@ -14,6 +14,8 @@
 use std::hint::black_box;
 use std::time::Instant;
 
+mod common;
+
 use riccati_runtime::{Arm, Mode, Options, Reference, Tracker};
 
 fn time_ns(mut f: impl FnMut(usize), calls: usize) -> f64 {
@@ -39,16 +41,7 @@ fn bench<A, const N: usize, const NS: usize, const NR: usize>(
 ) where
     A: Arm<N, NS, NR> + Copy,
 {
-    let x_at = |k: usize| -> [f64; NS] {
-        let t = k as f64 * 1e-3;
-        core::array::from_fn(|i| {
-            if i < N {
-                0.3 + 0.5 * (t + i as f64).sin()
-            } else {
-                0.5 * (t + (i - N) as f64).cos()
-            }
-        })
-    };
+    let x_at = common::state_at::<N, NS>;
     let r = Reference {
         x: [0.0; NS],
         qdd: [0.0; N],

@@ -5,6 +5,9 @@
 //! reference an unstructured implementation pays per Newton step.
 #![cfg(feature = "flops")]
 
+#[path = "../examples/common/mod.rs"]
+mod common;
+
 use riccati_runtime::{flops, Arm, Mode, Options, Reference, Tracker};
 
 riccati_runtime::arm!(Cylindrical = generated::cylindrical);
@@ -15,16 +18,7 @@ fn per_tick<A: Arm<N, NS, NR>, const N: usize, const NS: usize, const NR: usize>
     params: A::Params,
     mode: Mode,
 ) -> u64 {
-    let x_at = |k: usize| -> [f64; NS] {
-        let t = k as f64 * 1e-3;
-        core::array::from_fn(|i| {
-            if i < N {
-                0.3 + 0.5 * (t + i as f64).sin()
-            } else {
-                0.5 * (t + (i - N) as f64).cos()
-            }
-        })
-    };
+    let x_at = common::state_at::<N, NS>;
     let r = Reference {
         x: [0.0; NS],
         qdd: [0.0; N],
