@@ -543,7 +543,6 @@ fn segmented_body(
     }
     // where each exported value lives: `pK[i]`, segment K's result
     let mut at: HashMap<Id, TokenStream> = HashMap::new();
-    let mut home: HashMap<Id, usize> = HashMap::new();
     let arg_names: Vec<Ident> = spec
         .args
         .iter()
@@ -558,7 +557,7 @@ fn segmented_body(
         ops += b.ops;
         let mut args = arg_list(&spec.args, &b.used_args);
         // the earlier results this segment reads, by reference
-        let mut reads: Vec<usize> = live_in[k].iter().map(|id| home[id]).collect();
+        let mut reads: Vec<usize> = live_in[k].iter().map(|id| seg[id]).collect();
         reads.sort();
         reads.dedup();
         let read_vars: Vec<Ident> = reads.iter().map(|j| format_ident!("p{}", j)).collect();
@@ -581,7 +580,6 @@ fn segmented_body(
         for (i, &id) in exports[k].iter().enumerate() {
             let i = Literal::usize_unsuffixed(i);
             at.insert(id, quote!(#var[#i]));
-            home.insert(id, k);
         }
     }
     // the outputs: read from the segments (leaves emitted in place)
