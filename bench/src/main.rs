@@ -349,48 +349,62 @@ macro_rules! bench_model {
                 if let Some(arm) = $c::PINOCCHIO.and_then($crate::pin::Arm::load) {
                     assert_eq!(arm.nv, N, "{name}: Pinocchio's model has {} joints", arm.nv);
                     let flat = |m: &[[f64; N]]| m.iter().flatten().copied().collect::<Vec<f64>>();
-                    let mut buf = vec![0.0; S * S * S];
-                    // M: mass_matrix against crba
-                    arm.crba(&x, &mut buf);
-                    let diff = $crate::pin::max_rel_diff(&flat(&g::mass_matrix(&p, &q_arr)), &buf[..N * N]);
-                    let mut ours = || { black_box(g::mass_matrix(black_box(&p), black_box(&q_arr))); };
-                    let mut pin = || { arm.crba(black_box(&x), &mut buf); black_box(&buf); };
-                    report.push_pinocchio(name, "mass_matrix / crba", &time_set(&mut [&mut ours, &mut pin]), diff);
-                    // C: coriolis_matrix against computeCoriolisMatrix
-                    let mut buf = vec![0.0; S * S * S];
-                    arm.coriolis(&x, &mut buf);
-                    let diff = $crate::pin::max_rel_diff(&flat(&g::coriolis_matrix(&p, &q_arr, &dq_arr)), &buf[..N * N]);
-                    let mut ours = || { black_box(g::coriolis_matrix(black_box(&p), black_box(&q_arr), black_box(&dq_arr))); };
-                    let mut pin = || { arm.coriolis(black_box(&x), &mut buf); black_box(&buf); };
-                    report.push_pinocchio(name, "coriolis_matrix / computeCoriolisMatrix", &time_set(&mut [&mut ours, &mut pin]), diff);
-                    // G: gravity against computeGeneralizedGravity
-                    let mut buf = vec![0.0; S * S * S];
-                    arm.gravity(&x, &mut buf);
-                    let diff = $crate::pin::max_rel_diff(&g::gravity(&p, &q_arr), &buf[..N]);
-                    let mut ours = || { black_box(g::gravity(black_box(&p), black_box(&q_arr))); };
-                    let mut pin = || { arm.gravity(black_box(&x), &mut buf); black_box(&buf); };
-                    report.push_pinocchio(name, "gravity / computeGeneralizedGravity", &time_set(&mut [&mut ours, &mut pin]), diff);
-                    // q̈: dynamics against aba
-                    let mut buf = vec![0.0; S * S * S];
-                    arm.aba(&x, &u, &mut buf);
-                    let diff = $crate::pin::max_rel_diff(&g::dynamics(&p, &x, &u)[N..], &buf[..N]);
-                    let mut ours = || { black_box(g::dynamics(black_box(&p), black_box(&x), black_box(&u))); };
-                    let mut pin = || { arm.aba(black_box(&x), black_box(&u), &mut buf); black_box(&buf); };
-                    report.push_pinocchio(name, "dynamics / aba", &time_set(&mut [&mut ours, &mut pin]), diff);
-                    // Ṡ: riccati_rhs against the Eigen fixed-size RHS on crba and computeCoriolisMatrix
+                    $crate::against_pinocchio(report, name, "mass_matrix / crba",
+                        &flat(&g::mass_matrix(&p, &q_arr)),
+                        || { black_box(g::mass_matrix(black_box(&p), black_box(&q_arr))); },
+                        |out| arm.crba(black_box(&x), out));
+                    $crate::against_pinocchio(report, name, "coriolis_matrix / computeCoriolisMatrix",
+                        &flat(&g::coriolis_matrix(&p, &q_arr, &dq_arr)),
+                        || { black_box(g::coriolis_matrix(black_box(&p), black_box(&q_arr), black_box(&dq_arr))); },
+                        |out| arm.coriolis(black_box(&x), out));
+                    $crate::against_pinocchio(report, name, "gravity / computeGeneralizedGravity",
+                        &g::gravity(&p, &q_arr),
+                        || { black_box(g::gravity(black_box(&p), black_box(&q_arr))); },
+                        |out| arm.gravity(black_box(&x), out));
+                    $crate::against_pinocchio(report, name, "dynamics / aba",
+                        &g::dynamics(&p, &x, &u)[N..],
+                        || { black_box(g::dynamics(black_box(&p), black_box(&x), black_box(&u))); },
+                        |out| arm.aba(black_box(&x), black_box(&u), out));
+                    // Ṡ against the Eigen fixed-size RHS on crba and computeCoriolisMatrix
                     let (qd, rd) = (p.diag_q(), p.diag_r());
-                    let mut buf = vec![0.0; S * S * S];
-                    if arm.riccati_rhs(&x, &s, qd.as_slice(), rd.as_slice(), &mut buf) {
-                        let n_r = S * (S + 1) / 2;
-                        let diff = $crate::pin::max_rel_diff(&g::riccati_rhs(&p, &x, &s), &buf[..n_r]);
-                        let mut ours = || { black_box(g::riccati_rhs(black_box(&p), black_box(&x), black_box(&s))); };
-                        let mut pin = || { arm.riccati_rhs(black_box(&x), black_box(&s), qd.as_slice(), rd.as_slice(), &mut buf); black_box(&buf); };
-                        report.push_pinocchio(name, "riccati_rhs / Eigen on crba + computeCoriolisMatrix", &time_set(&mut [&mut ours, &mut pin]), diff);
+                    let mut probe = vec![0.0; S * (S + 1) / 2];
+                    if arm.riccati_rhs(&x, &s, qd.as_slice(), rd.as_slice(), &mut probe) {
+                        $crate::against_pinocchio(report, name, "riccati_rhs / Eigen on crba + computeCoriolisMatrix",
+                            &g::riccati_rhs(&p, &x, &s),
+                            || { black_box(g::riccati_rhs(black_box(&p), black_box(&x), black_box(&s))); },
+                            |out| { arm.riccati_rhs(black_box(&x), black_box(&s), qd.as_slice(), rd.as_slice(), out); });
                     }
                 }
             }
         }
     };
+}
+
+/// Times `ours` against `pin` (which writes its result into a buffer) in
+/// interleaved rounds and records them with the largest relative difference
+/// between `ours_value` and Pinocchio's result.
+#[cfg(pinocchio)]
+fn against_pinocchio(
+    report: &mut Report,
+    model: &str,
+    function: &str,
+    ours_value: &[f64],
+    mut ours: impl FnMut(),
+    mut pin: impl FnMut(&mut [f64]),
+) {
+    let mut buf = vec![0.0; ours_value.len()];
+    pin(&mut buf);
+    let diff = pin::max_rel_diff(ours_value, &buf);
+    let mut timed = || {
+        pin(black_box(&mut buf));
+        black_box(&buf);
+    };
+    report.push_pinocchio(
+        model,
+        function,
+        &time_set(&mut [&mut ours, &mut timed]),
+        diff,
+    );
 }
 
 fn main() {
