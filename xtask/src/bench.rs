@@ -166,15 +166,9 @@ pub fn prepare() -> Result<(), TaskError> {
     for (name, text) in &sources {
         let model_path = dir.join("models").join(format!("{name}.rs"));
         io(fs::write(&model_path, text), &model_path)?;
-        let start = Instant::now();
-        let mut models = riccati_core::models_from_file(text)
-            .map_err(|e| TaskError::BadInput(e.render(name)))?;
-        let mut model = models.remove(0);
+        let (model, module, file, gen_seconds) =
+            generate_timed(text, name, &format!("target/bench/models/{name}.rs"))?;
         let export = riccati_core::export::model_fields(&model, &model_path.display().to_string());
-        let module = riccati_core::generate_model(&mut model)
-            .map_err(|e| TaskError::BadInput(e.render(name)))?;
-        let file = module.to_file_text(&format!("target/bench/models/{name}.rs"));
-        let gen_seconds = start.elapsed().as_secs_f64();
         let rs = dir.join("rust").join(format!("{name}.rs"));
         io(fs::write(&rs, &file), &rs)?;
         let json = dir.join("json").join(format!("{name}.json"));
@@ -183,17 +177,14 @@ pub fn prepare() -> Result<(), TaskError> {
         let pfile = dir.join("params").join(format!("{name}.txt"));
         io(fs::write(&pfile, casadi_params(&model)), &pfile)?;
         let compile_seconds = release_compile(&dir, name, &rs)?;
-        let ops: Vec<String> = module
-            .stats
-            .iter()
-            .map(|(f, o)| format!("\"{f}\": {}", o.total()))
-            .collect();
-        let _ = writeln!(
-            stats,
-            "{{\"model\": \"{name}\", \"dof\": {}, \"generation_seconds\": {gen_seconds:.4}, \"file_bytes\": {}, \"compile_seconds\": {compile_seconds:.3}, \"ops\": {{{}}}}}",
-            model.dof(),
+        stats_line(
+            &mut stats,
+            name,
+            &model,
+            &module,
             file.len(),
-            ops.join(", ")
+            gen_seconds,
+            compile_seconds,
         );
         // the functions timed against CasADi, from the one list of emitted functions
         let timed: Vec<&str> = riccati_core::emit::functions::FUNCTIONS
@@ -212,12 +203,6 @@ pub fn prepare() -> Result<(), TaskError> {
                 .display()
         );
         joint_names.push((name.clone(), model.joint_names.clone()));
-        eprintln!(
-            "{name}: generated in {:.3} s, {} bytes, release compile {:.2} s",
-            gen_seconds,
-            file.len(),
-            compile_seconds
-        );
     }
     scale_chains(&dir, &mut stats)?;
     let peak = peak_memory_kib().map_or("null".into(), |k| k.to_string());
@@ -251,32 +236,67 @@ fn scale_chains(dir: &Path, stats: &mut String) -> Result<(), TaskError> {
     io(fs::create_dir_all(&sdir), &sdir)?;
     for n in SCALE_CHAINS {
         let name = format!("chain{n}");
-        let start = Instant::now();
-        let text = spatial_chain_model(n);
-        let module = riccati_core::generate_from_file(&text)
-            .map_err(|e| TaskError::BadInput(e.render(&name)))?
-            .remove(0);
-        let file = module.to_file_text(&format!("bench::spatial_chain_model({n})"));
-        let gen_seconds = start.elapsed().as_secs_f64();
+        let source = format!("bench::spatial_chain_model({n})");
+        let (model, module, file, gen_seconds) =
+            generate_timed(&spatial_chain_model(n), &name, &source)?;
         let rs = sdir.join(format!("{name}.rs"));
         io(fs::write(&rs, &file), &rs)?;
         let compile_seconds = release_compile(dir, &name, &rs)?;
-        let ops = module
-            .stats
-            .iter()
-            .find(|(f, _)| f == "riccati_rhs")
-            .map_or(0, |(_, o)| o.total());
-        let _ = writeln!(
+        stats_line(
             stats,
-            "{{\"model\": \"{name}\", \"dof\": {n}, \"generation_seconds\": {gen_seconds:.4}, \"file_bytes\": {}, \"compile_seconds\": {compile_seconds:.3}, \"riccati_rhs_ops\": {ops}}}",
-            file.len()
-        );
-        eprintln!(
-            "{name}: generated in {gen_seconds:.3} s, {} bytes, riccati_rhs {ops} ops, release compile {compile_seconds:.2} s",
-            file.len()
+            &name,
+            &model,
+            &module,
+            file.len(),
+            gen_seconds,
+            compile_seconds,
         );
     }
     Ok(())
+}
+
+/// The one arm of `text` generated (its file text rendered as from
+/// `source`), with the seconds that took.
+fn generate_timed(
+    text: &str,
+    name: &str,
+    source: &str,
+) -> Result<(riccati_core::Model, riccati_core::Module, String, f64), TaskError> {
+    let start = Instant::now();
+    let mut model = riccati_core::models_from_file(text)
+        .map_err(|e| TaskError::BadInput(e.render(name)))?
+        .remove(0);
+    let module = riccati_core::generate_model(&mut model)
+        .map_err(|e| TaskError::BadInput(e.render(name)))?;
+    let file = module.to_file_text(source);
+    Ok((model, module, file, start.elapsed().as_secs_f64()))
+}
+
+/// One line of prepare.jsonl (generation, size, compile time and the
+/// operations of every function), and the same on stderr.
+fn stats_line(
+    stats: &mut String,
+    name: &str,
+    model: &riccati_core::Model,
+    module: &riccati_core::Module,
+    file_bytes: usize,
+    gen_seconds: f64,
+    compile_seconds: f64,
+) {
+    let ops: Vec<String> = module
+        .stats
+        .iter()
+        .map(|(f, o)| format!("\"{f}\": {}", o.total()))
+        .collect();
+    let _ = writeln!(
+        stats,
+        "{{\"model\": \"{name}\", \"dof\": {}, \"generation_seconds\": {gen_seconds:.4}, \"file_bytes\": {file_bytes}, \"compile_seconds\": {compile_seconds:.3}, \"ops\": {{{}}}}}",
+        model.dof(),
+        ops.join(", ")
+    );
+    eprintln!(
+        "{name}: generated in {gen_seconds:.3} s, {file_bytes} bytes, release compile {compile_seconds:.2} s"
+    );
 }
 
 /// The arms of the benchmark that have a URDF, for Pinocchio.
@@ -689,15 +709,15 @@ fn generation_table(md: &mut String, misses: &mut Vec<String>, prepare: &str) {
             .and_then(|v| v.parse().ok())
             .unwrap_or(f64::NAN);
         let m = field(l, "model").unwrap_or("?");
-        let ops = field(l, "riccati_rhs_ops")
-            .map_or(String::new(), |o| format!(" (riccati_rhs {o} ops)"));
+        let ops =
+            field(l, "riccati_rhs").map_or(String::new(), |o| format!(" (riccati_rhs {o} ops)"));
         let _ = writeln!(
             *md,
             "| {m}{ops} | {} | {gen:.3} s | {:.0} KiB | {comp:.2} s |",
             field(l, "dof").unwrap_or("?"),
             bytes / 1024.0
         );
-        scale_targets(misses, m, gen, comp, field(l, "riccati_rhs_ops"));
+        scale_targets(misses, m, gen, comp, field(l, "riccati_rhs"));
         if m == "nlink7" {
             if gen > 5.0 {
                 misses.push(format!("nlink7 generation {gen:.2} s > 5 s"));
