@@ -76,6 +76,17 @@ pub struct Generated {
 }
 
 impl Generated {
+    /// A generated file that is not a model's module (the registry, the
+    /// function view, the API docs).
+    fn file(path: PathBuf, text: String) -> Generated {
+        Generated {
+            module: Module::empty(),
+            text,
+            path,
+            seconds: 0.0,
+        }
+    }
+
     /// The per-model summary line(s) printed by `generate`.
     pub fn summary(&self) -> String {
         let mut s = format!(
@@ -267,12 +278,10 @@ pub fn generate_workspace(check: bool) -> Result<Vec<Generated>, TaskError> {
         return Err(TaskError::BadInput(bad.join("\n")));
     }
     all.push(registry(&all, &out_dir));
-    all.push(Generated {
-        module: Module::empty(),
-        text: riccati_core::emit::functions::view_source(),
-        path: out_dir.join("function.rs"),
-        seconds: 0.0,
-    });
+    all.push(Generated::file(
+        out_dir.join("function.rs"),
+        riccati_core::emit::functions::view_source(),
+    ));
     all.push(api_docs(&root)?);
     // One module in `math: libm` mode for the crate that CI builds as `#![no_std]`.
     let planar2 = root.join("arm-models/src/planar2.rs");
@@ -318,12 +327,7 @@ fn api_docs(root: &Path) -> Result<Generated, TaskError> {
         riccati_core::emit::functions::signatures_markdown(),
         &text[b..]
     );
-    Ok(Generated {
-        module: Module::empty(),
-        text,
-        path,
-        seconds: 0.0,
-    })
+    Ok(Generated::file(path, text))
 }
 
 /// `generated/src/registry.rs`: an `Arm` implementation for every module.
@@ -345,12 +349,7 @@ fn registry(all: &[Generated], out_dir: &Path) -> Generated {
     text.push_str(&format!(
         "\n/// Every generated arm, in model-file order.\npub const ARMS: &[crate::arm::ArmInfo] = &[\n{entries}];\n"
     ));
-    Generated {
-        module: Module::empty(),
-        text,
-        path: out_dir.join("registry.rs"),
-        seconds: 0.0,
-    }
+    Generated::file(out_dir.join("registry.rs"), text)
 }
 
 /// `planar2` → `Planar2`, `my_arm` → `MyArm`.
