@@ -3,6 +3,7 @@
 
 use std::fmt::Write as _;
 
+use crate::emit::functions::FUNCTIONS;
 use crate::model::{Model, Weight};
 
 /// A JSON number (`null` when not finite).
@@ -38,6 +39,28 @@ pub fn nums(v: &[f64]) -> String {
         "[{}]",
         v.iter().map(|x| num(*x)).collect::<Vec<_>>().join(", ")
     )
+}
+
+/// The list of generated functions (`emit::functions::FUNCTIONS`) as a
+/// JSON array, leaving out the Jacobians when `jacobians` is false.
+pub fn functions(jacobians: bool) -> String {
+    let items: Vec<String> = FUNCTIONS
+        .iter()
+        .filter(|f| jacobians || !f.jacobian)
+        .map(|f| {
+            let args: Vec<String> = f.args.iter().map(|a| a.name.to_string()).collect();
+            let outs: Vec<String> = f.outputs.iter().map(|o| f.output_name(o)).collect();
+            format!(
+                "{{\"name\": {}, \"args\": {}, \"outputs\": {}, \"jacobian\": {}, \"benchmarked\": {}}}",
+                string(f.name),
+                strings(&args),
+                strings(&outs),
+                f.jacobian,
+                f.benchmarked
+            )
+        })
+        .collect();
+    format!("[{}]", items.join(", "))
 }
 
 /// A JSON array of strings.
@@ -97,7 +120,7 @@ pub fn model_fields(model: &Model, source_label: &str) -> String {
     });
     format!(
         "\"functions\": {},\n\"kinematics\": {kinematics},\n\"jacobians\": {},\n\"model\": {},\n\"source\": {},\n\"joints\": {},\n\"velocities\": {},\n\"params\": [{}],\n\"mass\": {},\n\"coriolis\": {},\n\"gravity\": {},\n\"potential\": {},\n\"q_weight\": {},\n\"q_weight_kind\": {},\n\"r_weight\": {},\n\"r_weight_kind\": {}",
-        crate::emit::functions::to_json(model.jacobians),
+        functions(model.jacobians),
         model.jacobians,
         string(&model.name),
         string(source_label),

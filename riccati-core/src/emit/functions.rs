@@ -3,7 +3,8 @@
 //! Everything else is derived from [`FUNCTIONS`]: the signatures the emitter
 //! writes, `generated/src/function.rs` (the `Function` enum and the
 //! `impl_arm!` macro of the slice-based view, written by `cargo xtask
-//! generate`), the `functions` field of the JSON export that
+//! generate`), the `functions` field of the JSON export
+//! ([`crate::export::functions`]) that
 //! `tests/casadi/verify.py` and `codegen.py` read, and the benchmark's list.
 //! Adding a function is one entry here plus its equations in
 //! [`super::emission`]; a listed function without them stops generation
@@ -203,36 +204,6 @@ impl FunctionDef {
             format!("{}.{}", self.name, o.part)
         }
     }
-}
-
-/// The list as a JSON array (for the CasADi scripts), leaving out the
-/// Jacobians when `jacobians` is false.
-pub fn to_json(jacobians: bool) -> String {
-    let mut out = String::from("[");
-    for (k, f) in FUNCTIONS
-        .iter()
-        .filter(|f| jacobians || !f.jacobian)
-        .enumerate()
-    {
-        let args: Vec<String> = f.args.iter().map(|a| format!("\"{}\"", a.name)).collect();
-        let outs: Vec<String> = f
-            .outputs
-            .iter()
-            .map(|o| format!("\"{}\"", f.output_name(o)))
-            .collect();
-        let _ = write!(
-            out,
-            "{}{{\"name\": \"{}\", \"args\": [{}], \"outputs\": [{}], \"jacobian\": {}, \"benchmarked\": {}}}",
-            if k == 0 { "" } else { ", " },
-            f.name,
-            args.join(", "),
-            outs.join(", "),
-            f.jacobian,
-            f.benchmarked
-        );
-    }
-    out.push(']');
-    out
 }
 
 /// The Rust signature of a listed function, as the module declares it.
