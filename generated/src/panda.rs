@@ -292,635 +292,385 @@ impl Default for Params {
 }
 /// M(q) of eq. 1 (symmetric positive definite, Property 1), derived from the kinematics: Σₖ mₖ Jvₖᵀ Jvₖ + Jωₖᵀ Iₖ Jωₖ with the Jacobians of link k in its own frame.
 pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
+    let q1 = q[0];
     let q2 = q[1];
     let q3 = q[2];
     let q4 = q[3];
     let q5 = q[4];
     let q6 = q[5];
     let q7 = q[6];
-    let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = q7.cos();
-    let t11 = q7.sin();
-    let t12 = p.o7x * t9;
-    let t13 = p.c2y * p.c2y;
-    let t14 = p.c2x * p.c2x;
-    let t15 = p.c3y * p.c3y;
-    let t16 = p.c3x * p.c3x;
-    let t17 = p.m3 * (t15 + t16);
-    let t18 = p.o4x * t4;
-    let t19 = p.o3y * t4;
-    let t20 = p.o4x * t5;
-    let t21 = p.c4y * p.c4y;
-    let t22 = p.c4x * p.c4x;
-    let t23 = p.c5x * t6;
-    let t24 = p.c5y * p.c5y;
-    let t25 = p.c5x * p.c5x;
-    let t26 = p.m5 * (t24 + t25);
-    let t27 = p.o5x * t6 * t8;
-    let t28 = p.o5y * t9;
-    let t29 = p.o5y * t8;
-    let t30 = p.c6y * p.c6y;
-    let t31 = p.c6x * p.c6x;
-    let t32 = p.m6 * (t30 + t31);
-    let t33 = p.o7x * t10;
-    let t34 = p.c7x * t10;
-    let t35 = p.c7y * t11;
-    let t36 = p.c7y * p.c7y;
-    let t37 = p.c7x * p.c7x;
-    let t38 = p.c7z * p.c7z;
-    let t39 = p.i7zz + p.m7 * (t36 + t37);
-    let t40 = p.m6 * p.c6x * p.c6y;
-    let t41 = p.m5 * (t25 - t24);
-    let t42 = p.c6z * p.c6z;
-    let t43 = p.m6 * (t31 - t42);
-    let t44 = p.m7 * p.c7y * (-p.c7x - t33);
-    let t45 = p.m6 * p.c6x * p.c6z;
-    let t46 = p.c7x * t11;
-    let t47 = p.c7y * t10;
-    let t48 = -t46 - t47;
-    let t49 = p.m6 * p.c6y * p.c6z;
-    let t50 = p.m5 * p.c5x * p.c5y;
-    let t51 = p.m5 * p.c5y;
-    let t52 = p.m6 * p.c6z;
-    let t53 = p.m7 * t48 + t51 - t52;
-    let t54 = p.o5x * t53;
-    let t55 = p.o5x * (-p.o5x - 2.0 * t23);
-    let t56 = p.o5y * (p.o5y + 2.0 * p.c5z);
-    let t57 = p.c5z * p.c5z;
-    let t58 = p.m6 * p.c6y;
-    let t59 = p.m7 * p.c7z;
-    let t60 = t58 - t59;
-    let t61 = p.o5y * t60;
-    let t62 = p.m6 * p.c6x;
-    let t63 = p.m7 * (t35 - p.o7x - t34) - t62;
-    let t64 = p.o5x * t63;
-    let t65 = t46 + t47;
-    let t66 = p.o5y * t53;
-    let t67 = p.m5 * p.c5y * p.c5z;
-    let t68 = -p.m5 - p.m6 - p.m7;
-    let t69 = p.o5y * t68;
-    let t70 = t59 - t58;
-    let t71 = p.m5 * p.c5z;
-    let t72 = p.m4 * p.c4x * p.c4y;
-    let t73 = p.m4 * p.c4y;
-    let t74 = p.m5 * (t24 - t25);
-    let t75 = p.m6 * (t42 - t31);
-    let t76 = p.m7 * p.c7y * (p.c7x + t33);
-    let t77 = t52 - t51 + p.m7 * t65;
-    let t78 = p.o4x * t4 * t77;
-    let t79 = p.o5x * t77;
-    let t80 = p.m4 * p.c4x;
-    let t81 = p.c4z * p.c4z;
-    let t82 = p.o5y * t77;
-    let t83 = p.o5x * t4 * t53;
-    let t84 = p.m4 * p.c4x * p.c4z;
-    let t85 = p.m3 * p.c3x * p.c3y;
-    let t86 = p.o5y * (-p.o5y - 2.0 * p.c5z);
-    let t87 = p.o5y * t70;
-    let t88 = t62 + p.m7 * (p.o7x + t34 - t35);
-    let t89 = p.o5x * t88;
-    let t90 = p.m5 + p.m6 + p.m7;
-    let t91 = p.o5y * t90;
-    let t92 = p.o4x * t4 * t53;
-    let t93 = p.o5x * p.o5x;
-    let t94 = p.o5y * p.o5y;
-    let t95 = p.o3y * p.o3y;
-    let t96 = p.o4x * p.o4x;
-    let t97 = p.o3y * (p.o3y - 2.0 * p.c3z);
-    let t98 = p.c3z * p.c3z;
-    let t99 = p.o3y * t4 * t60;
-    let t100 = p.o3y * (p.m3 * p.c3y - p.m4 * p.c4z);
-    let t101 = p.m4 * p.c4y * p.c4z;
-    let t102 = t101 - p.i4yz;
-    let t103 = t4 * t102;
-    let t104 = p.m3 * p.c3y * p.c3z;
-    let t105 = p.o7x * (p.o7x + 2.0 * t34 - 2.0 * t35);
-    let t106 = p.m6 * (t31 + t42);
-    let t107 = p.o5x * t4 * t77;
-    let t108 = p.o3y * t4 * t70;
-    let t109 = p.o5x * t60;
-    let t110 = p.o3y * t70;
-    let t111 = p.o5x * t70;
-    let t112 = p.o4x * t70;
-    let t113 = t19 - p.o5y + t20;
-    let t114 = p.i4yz - t101;
-    let t115 = t5 * t114;
-    let t116 = p.o5x * t6 * t70;
-    let t117 = p.o5x - p.o3y * t5 + t18;
-    let t118 = t5 * t102;
-    let t119 = p.o5x * t6 * t60;
-    let t120 = p.m7 * (t36 + t37 + t105);
-    let t121 = t35 - t34;
-    let t122 = p.i7yy - p.i7xx + p.m7 * (t37 - t36);
-    let t123 = t11 * t122;
-    let t124 = p.m7 * p.c7x * p.c7y;
-    let t125 = t124 - p.i7xy;
-    let t126 = t10 * t125;
-    let t127 = p.o7x * p.m7 * p.c7y;
-    let t128 = t11 * (t123 + 2.0 * t126 + 2.0 * t127);
-    let t129 = p.o7x * (-p.o7x - 2.0 * t34);
-    let t130 = p.i6xx - p.i6yy + p.i7xx - p.i7zz + p.m6 * (t30 - t31) + t128
-        + p.m7 * (t38 - t37 + t129);
-    let t131 = t9 * t130;
-    let t132 = p.m7 * p.c7x * p.c7z;
-    let t133 = t132 - p.i7xz;
-    let t134 = t10 * t133;
-    let t135 = p.m7 * p.c7y * p.c7z;
-    let t136 = p.i7yz - t135;
-    let t137 = t11 * t136;
-    let t138 = p.o7x * p.m7 * p.c7z;
-    let t139 = p.i6xy - t40 + t134 + t137 + t138;
-    let t140 = t8 * t139;
-    let t141 = t131 + 2.0 * t140;
-    let t142 = t9 * t141;
-    let t143 = p.i7xx - p.i7yy + p.m7 * (t36 - t37);
-    let t144 = t11 * t143;
-    let t145 = p.i7xy - t124;
-    let t146 = t10 * t145;
-    let t147 = t11 * (t144 - t127 + 2.0 * t146);
-    let t148 = p.o7x * (p.o7x + 2.0 * t34);
-    let t149 = p.m7 * (t37 - t36 + t148);
-    let t150 = p.i5yy - p.i5xx - p.i6xx + p.i6zz - p.i7xx + p.i7yy + t41 + t43 + t142
-        + 2.0 * t147 + t149;
-    let t151 = t7 * t150;
-    let t152 = t10 * t143;
-    let t153 = t11 * t125;
-    let t154 = p.o7x * p.m7 * p.c7x;
-    let t155 = p.i6xz + p.i7xy + t44 - t45 + t11 * (t152 + 2.0 * t153 - t154);
-    let t156 = t8 * t155;
-    let t157 = t10 * t136;
-    let t158 = p.i7xz - t132;
-    let t159 = t11 * t158;
-    let t160 = t49 - p.i6yz + t157 + t159;
-    let t161 = t9 * t160;
-    let t162 = t50 - p.i5xy + t156 + t161;
-    let t163 = t6 * t162;
-    let t164 = t11 * (t144 - 2.0 * t127 + 2.0 * t146);
-    let t165 = p.i6yy - p.i6xx - p.i7xx + p.i7zz + p.m6 * (t31 - t30) + t164
-        + p.m7 * (t37 - t38 + t148);
-    let t166 = t9 * t165;
-    let t167 = t10 * t158;
-    let t168 = t135 - p.i7yz;
-    let t169 = t11 * t168;
-    let t170 = t40 - p.i6xy - t138 + t167 + t169;
-    let t171 = t8 * t170;
-    let t172 = p.o5y * t88;
-    let t173 = t11 * (t123 + 2.0 * t126 + 2.0 * p.m7 * p.c7y * (p.o7x + t27));
-    let t174 = p.m7 * (-p.o7x - t34) - t62;
-    let t175 = t8 * (t61 + p.o5x * t6 * t174);
-    let t176 = p.i4xx - p.i4yy + p.i5xx - p.i5zz + p.i6xx - p.i6yy + p.i7xx - p.i7zz
-        + p.m5 * (t55 - t25 + t56 + t57) + p.m4 * (t21 - t22)
-        + t7 * (2.0 * t54 + t151 + 2.0 * t163)
-        + 2.0 * t9 * (t119 + t166 + 2.0 * t171 + t172) + t173 + 2.0 * t175
-        + p.m7 * (t38 - t37 - t93 + t94 + t129) + p.m6 * (t30 - t31 - t93 + t94);
-    let t177 = t8 * t130;
-    let t178 = t9 * t170;
-    let t179 = t61 + t177 + 2.0 * t178;
-    let t180 = t6 * t179;
-    let t181 = t7 * t155;
-    let t182 = p.o5y * t63;
-    let t183 = p.o5y * t8 * t63;
-    let t184 = p.m5 * p.c5x * (-p.o5y - p.c5z);
-    let t185 = p.i5xz + p.i6xy - t40 + t134 + t137 + t138 + t183 + t184;
-    let t186 = t6 * t185;
-    let t187 = t10 * t168;
-    let t188 = t11 * t133;
-    let t189 = p.i6yz - t49 + t187 + t188;
-    let t190 = t8 * t189;
-    let t191 = t7 * (t66 - p.i5yz + t67 + t190);
-    let t192 = p.o5x * t8 * t70;
-    let t193 = p.o5x * (t69 - t71);
-    let t194 = p.i4xy - t72 + t9 * (t64 + t180 + t181) + t186 + t191 + t192 + t193;
-    let t195 = p.o4x * t9 * t63;
-    let t196 = p.o4x * t8 * t70;
-    let t197 = t69 - t71 - t73;
-    let t198 = p.o4x * t197;
-    let t199 = t5 * t176 + 2.0 * t4 * t194 + 2.0 * t195 + 2.0 * t196 + 2.0 * t198;
-    let t200 = t5 * t199;
-    let t201 = t166 + 2.0 * t171;
-    let t202 = t11 * (t123 + 2.0 * t126 + t127);
-    let t203 = p.m7 * (t36 - t37 + t129);
-    let t204 = p.i5xx - p.i5yy + p.i6xx - p.i6zz + p.i7xx - p.i7yy + t74 + t75
-        + t9 * t201 + 2.0 * t202 + t203;
-    let t205 = t7 * t204;
-    let t206 = t10 * t122;
-    let t207 = t11 * t145;
-    let t208 = t45 - p.i6xz - p.i7xy + t76 + t11 * (t154 + t206 + 2.0 * t207);
-    let t209 = t8 * t208;
-    let t210 = t9 * t189;
-    let t211 = p.i5xy - t50 + t209 + t210;
-    let t212 = t6 * t211;
-    let t213 = t9 * (t131 + 2.0 * t140 + 2.0 * t6 * (t111 + p.o4x * t4 * t70));
-    let t214 = p.o4x * t4 * t88;
-    let t215 = p.o5x * t90;
-    let t216 = t80 + t215;
-    let t217 = p.o4x * t216;
-    let t218 = p.i3yy - p.i3xx - p.i4xx + p.i4zz - p.i5xx + p.i5yy - p.i6xx + p.i6zz
-        - p.i7xx + p.i7yy + p.m3 * (t16 - t15) + 2.0 * t147 + t200
-        + 2.0 * t7 * (t78 + t79 + t205 + 2.0 * t212) + t213
-        + 2.0 * t6 * (t8 * (t89 + t214) + p.m5 * p.c5x * (p.o5x + t18))
-        + 2.0 * p.o4x * t4 * t216 + p.m7 * (t37 - t36 + t93 + t96 + t148)
-        + p.m5 * (t25 - t24 + t93 + t96) + p.m6 * (t31 - t42 + t93 + t96)
-        + p.m4 * (t22 - t81 + t96);
-    let t219 = p.o5x * t8 * t88;
-    let t220 = p.o5x * t9 * t70;
-    let t221 = p.o5x * p.m5 * p.c5x;
-    let t222 = t6 * t150 + 2.0 * t7 * t211 + t219 + t220 + t221;
-    let t223 = t4 * t222;
-    let t224 = p.i5xz + p.i6xy - t40 + t134 + t137 + t138 + t183 + t184 + t9 * t179;
-    let t225 = t5 * t224;
-    let t226 = p.o4x * t8 * t88;
-    let t227 = p.o4x * t9 * t70;
-    let t228 = p.o4x * p.m5 * p.c5x;
-    let t229 = t9 * t208;
-    let t230 = t8 * t160;
-    let t231 = p.i5yz - t67 + t82 + t229 + t230;
-    let t232 = t5 * t231;
-    let t233 = p.o4x * t53 + t83 + t232;
-    let t234 = p.i4xz - p.i5xy + t50 - t84 + t156 + t161;
-    let t235 = t4 * t234;
-    let t236 = p.o4x * p.m4 * p.c4z;
-    let t237 = t7 * (2.0 * t79 + t205 + 2.0 * t212);
-    let t238 = t62 + p.m7 * (p.o7x + t34);
-    let t239 = p.i4yy - p.i4xx - p.i5xx + p.i5zz - p.i6xx + p.i6yy - p.i7xx + p.i7zz
-        + p.m5 * (t25 - t57 + p.o5x * (p.o5x + 2.0 * t23) + t86) + p.m4 * (t22 - t21)
-        + t237 + 2.0 * t9 * (t116 + t131 + 2.0 * t140 + t182)
-        + t11 * (t144 + 2.0 * t146 + 2.0 * p.m7 * p.c7y * (-p.o7x - t27))
-        + 2.0 * t8 * (t87 + p.o5x * t6 * t238) + p.m7 * (t37 - t38 + t93 - t94 + t148)
-        + p.m6 * (t31 - t30 + t93 - t94);
-    let t240 = t5 * t239;
-    let t241 = t8 * t165;
-    let t242 = t9 * t139;
-    let t243 = t87 + t241 + 2.0 * t242;
-    let t244 = t6 * t243;
-    let t245 = t7 * t208;
-    let t246 = p.o5y * t8 * t88;
-    let t247 = p.m5 * p.c5x * (p.o5y + p.c5z);
-    let t248 = t6 * (t40 - p.i5xz - p.i6xy - t138 + t167 + t169 + t246 + t247);
-    let t249 = t7 * (p.i5yz - t67 + t82 + t230);
-    let t250 = p.o5x * t8 * t60;
-    let t251 = p.o5x * (t71 + t91);
-    let t252 = t72 - p.i4xy + t9 * (t89 + t244 + t245) + t248 + t249 + t250 + t251;
-    let t253 = t4 * t252;
-    let t254 = p.o3y * t8 * t63;
-    let t255 = p.o3y * p.m5 * p.c5x;
-    let t256 = t6 * (t254 + p.o3y * t9 * t60 - t255);
-    let t257 = p.o3y * t7 * t53;
-    let t258 = p.o4x * t9 * t88;
-    let t259 = p.o4x * t8 * t60;
-    let t260 = t71 + t73 + t91;
-    let t261 = p.o4x * t260;
-    let t262 = p.o5x * t68;
-    let t263 = t262 - t80;
-    let t264 = p.o3y * t263;
-    let t265 = p.o3y * t197;
-    let t266 = p.m5 * p.c5x * t6;
-    let t267 = t262 - t80 - t266;
-    let t268 = t6 * (t226 + t227 + t228);
-    let t269 = p.o4x * t7 * t77;
-    let t270 = p.o3y * t9 * t88;
-    let t271 = p.o3y * t8 * t60;
-    let t272 = p.o3y * t260;
-    let t273 = t217 + t4 * t239 + 2.0 * t5 * t194 + t268 + t269 + t270 + t271 + t272;
-    let t274 = t9 * (t89 + t214 + t245 + t6 * (t87 + t99 + t241 + 2.0 * t242));
-    let t275 = t4 * (t257 + t261 + t8 * (p.o4x * t60 + p.o3y * t6 * t63) + p.o3y * t267);
-    let t276 = p.m3 * p.c3x;
-    let t277 = p.o3y * (p.o4x * (-p.m4 - p.m5 - p.m6 - p.m7) - t276);
-    let t278 = p.m3 * p.c3x * p.c3z;
-    let t279 = p.o5x * t8 * t63;
-    let t280 = p.o5x * t9 * t60;
-    let t281 = t6 * t204 - t221 + 2.0 * t7 * t162 + t279 + t280;
-    let t282 = p.o3y * t8 * t88;
-    let t283 = p.o3y * t9 * t70;
-    let t284 = t255 + t282 + t283;
-    let t285 = p.o3y * t53 + p.o5x * t5 * t77 + t4 * t231;
-    let t286 = p.i5xy - p.i4xz - t50 + t84 + t209 + t210;
-    let t287 = t5 * t286;
-    let t288 = p.i3yz + t100 + t103 - t104
-        + t7 * (t255 + t5 * t281 + t4 * t224 + t282 + t283) + t6 * t285 + t287;
-    let t289 = t6 * (t226 + t228);
-    let t290 = t4 * (t217 + t269 + t289);
-    let t291 = t6 * (t219 + t221);
-    let t292 = p.o5x * t7 * t77;
-    let t293 = p.m7 * (t36 + t37 + t93 + t96 + t105);
-    let t294 = p.m5 * (t24 + t25 + t93 + t96);
-    let t295 = p.m6 * (t31 + t42 + t93 + t96);
-    let t296 = p.m4 * (t22 + t81 + t96);
-    let t297 = t4 * t281;
-    let t298 = t40 - p.i5xz - p.i6xy - t138 + t167 + t169 + t246 + t247 + t9 * t243;
-    let t299 = t5 * t298;
-    let t300 = p.o4x * t8 * t63;
-    let t301 = p.o4x * t9 * t60;
-    let t302 = t9 * t155;
-    let t303 = t66 - p.i5yz + t67 + t190 + t302;
-    let t304 = t5 * t303;
-    let t305 = t4 * t286;
-    let t306 = p.i3xy - t85 + t115 + t236 + t7 * (t297 - t228 + t299 + t300 + t301)
-        + t6 * (p.o4x * t77 + t107 + t304) + t305;
-    let t307 = t6 * (t300 - t228 + t301);
-    let t308 = p.o3y * t9 * t63;
-    let t309 = p.o3y * t8 * t70;
-    let t310 = p.o4x * t263;
-    let t311 = p.o4x * t4 * t63;
-    let t312 = p.o3y * t7 * t77;
-    let t313 = p.i3xz + p.i4xy - t72 + t186 + t191 + t192 + t193 - t278
-        + t5
-            * (t265 + t4 * t176 + 2.0 * t5 * t252 + t307 + p.o4x * t7 * t53 + t308 + t309
-                + t310)
-        + t9 * (t64 + t181 + t6 * (t61 + t108 + t177 + 2.0 * t178) + t311)
-        + t4
-            * (t198 + t8 * (t112 + p.o3y * t6 * t88) + t312
-                + p.o3y * (t80 + t215 + t266))
-        + p.o3y * (t276 + p.o4x * (p.m4 + p.m5 + p.m6 + p.m7));
-    let t314 = t7 * t160;
-    let t315 = t3 * (t1 * (t2 * t218 + 2.0 * t3 * t306) + t0 * t313)
-        + t7
-            * (t9
-                * (t0 * t2 * (t110 + t5 * (t109 + t6 * t201 + 2.0 * t314) + t4 * t179)
-                    + t1
-                        * (t112 + t4 * (t111 + t6 * t141 + 2.0 * t7 * t189) + t5 * t179))
-                + t0 * t2
-                    * (t255 + t282
-                        + t5
-                            * (t6
-                                * (p.i5xx - p.i5yy + p.i6xx - p.i6zz + p.i7xx - p.i7yy + t74
-                                    + t75 + 2.0 * t202 + t203) - t221 + t8 * (t64 + 2.0 * t181)
-                                + 2.0 * t7 * (t50 - p.i5xy)) + t4 * t185)
-                + t1
-                    * (t226 + t228
-                        + t4
-                            * (t221
-                                + t6
-                                    * (p.i5yy - p.i5xx - p.i6xx + p.i6zz - p.i7xx + p.i7yy + t41
-                                        + t43 + 2.0 * t147 + t149) + t8 * (t89 + 2.0 * t245)
-                                + 2.0 * t7 * (p.i5xy - t50)) + t5 * t185))
-        + t6 * (t0 * t2 * t285 + t1 * t233)
-        + t0
-            * (p.m2 * p.c2y * p.c2z - p.i2yz + t2 * (p.i3yz + t100 + t103 - t104 + t287))
-        + t1 * (t85 - p.i2xz - p.i3xy + p.m2 * p.c2x * p.c2z + t118 + t235 - t236);
-    let t316 = t5
-        * (t1
-            * (t2 * t273
-                + t3
-                    * (p.i5xy - p.i4xz - t50 + t84 + p.o5x * t6 * t77 + t209 + t210
-                        + t7 * t281)) + t0 * t199)
-        + t1
-            * (t2
-                * (t72 - p.i3xz - p.i4xy + t248 + t249 + t250 + t251 + t274 + t275 + t277
-                    + t278)
-                + t3
-                    * (p.i3yz + t100 - t104
-                        + t4 * (t101 - p.i4yz + t7 * t224 + t6 * t231) + t7 * t284
-                        + p.o3y * t6 * t53))
-        + t0
-            * (p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz + t17 + t213 + 2.0 * t290
-                + 2.0 * t291 + 2.0 * t292 + t293 + t294 + t295 + t296);
-    let t317 = 2.0 * t54 + t92 + t151 + 2.0 * t163 + p.o3y * t5 * t77;
-    let t318 = p.o5y * t9 * t174;
-    let t319 = p.o5y * t8 * t70;
-    let t320 = t4 * (t270 + t271 + t272 + t307 + t310) - p.i4zz - p.i5yy - p.i6zz
-        - p.i7yy + t5 * (t258 + t259 + t261 + t6 * t284 + p.o3y * t216)
-        + t11 * (t123 + 2.0 * t126 + 2.0 * p.m7 * p.c7y * (p.o7x + t27 + t28))
-        + 2.0 * t6 * (t280 - t221 + p.o5x * t8 * t174) + 2.0 * t318 + 2.0 * t319
-        + p.m7 * (t129 - t37 - t38 - t93 - t94) + p.m5 * (t86 - t25 - t57 - t93)
-        + p.m6 * (-t30 - t31 - t93 - t94) + p.m4 * (-t21 - t22);
-    let t321 = t4 * t114 + t7 * (t5 * t222 + t4 * t298)
-        + t6 * (p.o5x * t5 * t53 + t4 * t303) + t5 * t234;
-    let t322 = t1
-        * (t7 * (t2 * (t297 + t299) + t3 * t317) + t3 * t320
-            + t2 * (t115 + t305 + t6 * (t107 + t304))) + t0 * t321;
-    let t323 = t116 + t131 + 2.0 * t140;
-    let t324 = p.i5zz + p.i6yy + p.i7zz + t26 + t106 + t120 + t291 + t292;
-    let t325 = t182 + p.o3y * t4 * t88 + p.o4x * t5 * t88;
-    let t326 = t7
-        * (p.i5xz + p.i6xy - t40 + p.m5 * p.c5x * (t19 - p.o5y - p.c5z + t20) + t134
-            + t137 + t138 + t9 * (t61 + t108 + t177 + 2.0 * t178 + p.o4x * t5 * t70)
-            + t8 * t325)
-        + t6 * (p.i5yz - t67 + t82 + t229 + t230 + p.o3y * t4 * t53 + p.o4x * t5 * t53);
-    let t327 = t180 + t181;
-    let t328 = t186 + t191;
-    let t329 = t269 + t289 + t9 * (p.o4x * t6 * t70 + t5 * t327 + t4 * t323) + t5 * t328
-        + t4 * t324;
-    let t330 = t1
-        * (t2
-            * (t257 + t9 * (p.o3y * t6 * t60 + t4 * (t244 + t245) + t5 * t323)
-                + t4 * (t248 + t249) + t5 * t324 + t6 * (t254 - t255)) + t3 * t326)
-        + t0 * t329;
-    let t331 = p.m7 * (t129 - t37 - t38);
-    let t332 = p.m6 * (-t30 - t31);
-    let t333 = t209 + t210;
-    let t334 = p.o5x * p.c7y * t7;
-    let t335 = p.o7x * p.c7x;
-    let t336 = t9
-        * (p.i6xz + p.i7xy + t44 - t45 + t11 * (t152 + 2.0 * t153 + p.m7 * (t334 - t335))
-            + p.o5x * t7 * t174) + t8 * (p.i6yz - t49 + t187 + t188 + p.o5x * t7 * t70);
-    let t337 = p.o4x * t4 * t60;
-    let t338 = t6
-        * (t128 - p.i6zz - p.i7yy + t331 + t332 + t9 * t325
-            + t8 * (t87 + t99 + p.o4x * t5 * t60))
-        + t8 * (t64 + t181 + t311 + p.o3y * t5 * t88)
-        + t9 * (t109 + t314 + t337 + p.o3y * t5 * t70);
-    let t339 = p.o5y * t9 * t238;
-    let t340 = p.o5y * t8 * t60;
-    let t341 = p.m7 * (t37 + t38 + t148);
-    let t342 = p.i6zz + p.i7yy + t32
-        + t11 * (t144 + 2.0 * t146 + p.m7 * p.c7y * (-2.0 * p.o7x - t28)) + t339 + t340
-        + t341;
-    let t343 = t7 * t342 + t6 * (t156 + t161);
-    let t344 = t5 * t343 + t4 * t336 + t7 * (t195 + t196);
-    let t345 = t1
-        * (t2
-            * (t4
-                * (t7
-                    * (t318 - p.i6zz - p.i7yy + t319
-                        + t11 * (t123 + 2.0 * t126 + p.m7 * p.c7y * (2.0 * p.o7x + t28))
-                        + t331 + t332) + t6 * t333) + t5 * t336 + t7 * (t270 + t271))
-            + t3 * t338) + t0 * t344;
-    let t346 = p.m7 * (p.o7x * t121 - t36 - t37);
-    let t347 = t346 - p.i7zz;
-    let t348 = t134 + t137;
-    let t349 = t9 * t347 + t8 * t348 + p.o5y * p.m7 * t121;
-    let t350 = p.c7z - t29;
-    let t351 = t167 + t169;
-    let t352 = t9 * t351;
-    let t353 = t8 * (t346 - p.i7zz + p.o5x * p.m7 * t7 * t48) + t352
-        + p.o5x * p.m7 * t6 * t121;
-    let t354 = t34 - t35;
-    let t355 = t7
-        * (t10 * (t8 * t158 + p.m7 * p.c7x * (p.o5y + t12 - t19 - t20))
-            + t11 * (t8 * t168 + p.m7 * p.c7y * (t19 - p.o5y - t12 + t20)) + t9 * t39)
-        + t6
-            * (t187 + t188
-                + t8 * (p.m7 * p.c7y * t10 * t113 + p.m7 * p.c7x * t11 * t113))
-        + t9 * (p.m7 * p.c7y * t10 * t117 + p.m7 * p.c7x * t11 * t117);
-    let t356 = p.m7 * (t36 + t37 + p.o7x * t354);
-    let t357 = t29 - p.c7z;
-    let t358 = t10 * (p.i7yz + p.m7 * p.c7y * t357)
-        + t11 * (p.i7xz + p.m7 * p.c7x * t357);
-    let t359 = t6 * (t9 * (p.i7zz + t356) + t8 * t351 + p.o5y * p.m7 * t354) + t7 * t358;
-    let t360 = t5 * t359 + t4 * t353 + p.o4x * p.m7 * t6 * t121
-        + p.o4x * p.m7 * t7 * t8 * t48;
-    let t361 = t1
-        * (t2
-            * (t4
-                * (t6 * t349
-                    + t7
-                        * (t10 * (p.m7 * p.c7y * t350 - p.i7yz)
-                            + t11 * (p.m7 * p.c7x * t350 - p.i7xz))) + t5 * t353
-                + p.o3y * p.m7 * t6 * t354 + p.o3y * p.m7 * t7 * t8 * t65) + t3 * t355)
-        + t0 * t360;
-    let t362 = t11 * (t144 + 2.0 * t146 + 2.0 * p.m7 * p.c7y * (-p.o7x - t27 - t28));
-    let t363 = t6 * (t220 + t221 + p.o5x * t8 * t238);
-    let t364 = t3 * t313 + t2 * t288;
-    let t365 = t7 * (t3 * (t223 + t225) + t2 * t317) + t2 * t320
-        + t3 * (t118 + t235 + t6 * (t83 + t232));
-    let t366 = t3
-        * (t312 + t9 * (p.o3y * t6 * t70 + t4 * t327 + t5 * (t119 + t166 + 2.0 * t171))
-            + t4 * t328
-            + t5
-                * (p.m5 * (-t24 - t25) - p.i5zz - p.i6yy - p.i7zz + p.m6 * (-t31 - t42)
-                    + t6 * (t279 - t221) + p.o5x * t7 * t53
-                    + p.m7 * (p.o7x * (2.0 * t35 - p.o7x - 2.0 * t34) - t36 - t37))
-            + t6 * (t255 + t282)) + t2 * t326;
-    let t367 = t2 * t338
-        + t3
-            * (t4 * t343
-                + t5
-                    * (t9
-                        * (t45 - p.i6xz - p.i7xy + t76
-                            + t11 * (t206 + 2.0 * t207 + p.m7 * (t335 - t334))
-                            + p.o5x * t7 * t238)
-                        + t8 * (t49 - p.i6yz + t157 + t159 + p.o5x * t7 * t60))
-                + t7 * (t308 + t309));
-    let t368 = t3
-        * (t4 * t359
-            + t5
-                * (t8 * (p.i7zz + t356 + p.o5x * p.m7 * t7 * t65) + t9 * t348
-                    + p.o5x * p.m7 * t6 * t354) + p.o3y * p.m7 * t6 * t121
-            + p.o3y * p.m7 * t7 * t8 * t48) + t2 * t355;
-    let t369 = t7 * t298 + t6 * t303;
-    let t370 = t219 + t220 + t6 * t342 + t7 * t333;
-    let t371 = t7 * t349 + t6 * t358 + p.o5x * p.m7 * t9 * t48;
-    let t372 = t190 + t302;
-    let t373 = t352 + t8 * t347;
-    let t374 = t157 + t159;
+    let t0 = q1.sin();
+    let t1 = q2.cos();
+    let t2 = q2.sin();
+    let t3 = q3.cos();
+    let t4 = q3.sin();
+    let t5 = q4.cos();
+    let t6 = q4.sin();
+    let t7 = q5.cos();
+    let t8 = q5.sin();
+    let t9 = q6.cos();
+    let t10 = q6.sin();
+    let t11 = q7.cos();
+    let t12 = q7.sin();
+    let t13 = q1.cos();
+    let t14 = -t0;
+    let t15 = t0;
+    let t16 = t1 * t13;
+    let t17 = -t2 * t13;
+    let t18 = t1 * t15;
+    let t19 = -t2 * t15;
+    let t20 = -t2;
+    let t21 = -t1;
+    let t22 = t3 * t16 + t4 * t14;
+    let t23 = t3 * t14 - t4 * t16;
+    let t24 = -t17;
+    let t25 = p.o3y * t17;
+    let t26 = t3 * t18 + t4 * t13;
+    let t27 = t3 * t13 - t4 * t18;
+    let t28 = -t19;
+    let t29 = p.o3y * t19;
+    let t30 = t3 * t20;
+    let t31 = -t4 * t20;
+    let t32 = -t21;
+    let t33 = p.o1z + p.o3y * t21;
+    let t34 = t5 * t22 + t6 * t24;
+    let t35 = t5 * t24 - t6 * t22;
+    let t36 = -t23;
+    let t37 = t25 + p.o4x * t22;
+    let t38 = t5 * t26 + t6 * t28;
+    let t39 = t5 * t28 - t6 * t26;
+    let t40 = -t27;
+    let t41 = t29 + p.o4x * t26;
+    let t42 = t5 * t30 + t6 * t32;
+    let t43 = t5 * t32 - t6 * t30;
+    let t44 = -t31;
+    let t45 = t33 + p.o4x * t30;
+    let t46 = t7 * t34 - t8 * t36;
+    let t47 = -t8 * t34 - t7 * t36;
+    let t48 = t37 + p.o5x * t34 + p.o5y * t35;
+    let t49 = t7 * t38 - t8 * t40;
+    let t50 = -t8 * t38 - t7 * t40;
+    let t51 = t41 + p.o5x * t38 + p.o5y * t39;
+    let t52 = t7 * t42 - t8 * t44;
+    let t53 = -t8 * t42 - t7 * t44;
+    let t54 = t45 + p.o5x * t42 + p.o5y * t43;
+    let t55 = t9 * t46 + t10 * t35;
+    let t56 = t9 * t35 - t10 * t46;
+    let t57 = -t47;
+    let t58 = t9 * t49 + t10 * t39;
+    let t59 = t9 * t39 - t10 * t49;
+    let t60 = -t50;
+    let t61 = t9 * t52 + t10 * t43;
+    let t62 = t9 * t43 - t10 * t52;
+    let t63 = -t53;
+    let t64 = t11 * t55 + t12 * t57;
+    let t65 = t11 * t57 - t12 * t55;
+    let t66 = -t56;
+    let t67 = t48 + p.o7x * t55;
+    let t68 = t11 * t58 + t12 * t60;
+    let t69 = t11 * t60 - t12 * t58;
+    let t70 = -t59;
+    let t71 = t51 + p.o7x * t58;
+    let t72 = t11 * t61 + t12 * t63;
+    let t73 = t11 * t63 - t12 * t61;
+    let t74 = -t62;
+    let t75 = t54 + p.o7x * t61;
+    let t76 = t11 * (p.i7yz - p.m7 * p.c7y * p.c7z)
+        + t12 * (p.i7xz - p.m7 * p.c7x * p.c7z);
+    let t77 = p.c1x * t13 + p.c1y * t14;
+    let t78 = p.c1x * t15 + p.c1y * t13;
+    let t79 = p.o1z + p.c1z;
+    let t80 = -p.o1z * t13;
+    let t81 = p.o1z * t14;
+    let t82 = p.c2x * t16 + p.c2y * t17 + p.c2z * t14;
+    let t83 = p.c2x * t18 + p.c2y * t19 + p.c2z * t13;
+    let t84 = p.o1z + p.c2x * t20 + p.c2y * t21;
+    let t85 = p.i2xx * t16 + p.i2xy * t17 + p.i2xz * t14;
+    let t86 = p.i2xy * t16 + p.i2yy * t17 + p.i2yz * t14;
+    let t87 = p.i2xz * t16 + p.i2yz * t17 + p.i2zz * t14;
+    let t88 = p.i2xx * t18 + p.i2xy * t19 + p.i2xz * t13;
+    let t89 = p.i2xy * t18 + p.i2yy * t19 + p.i2yz * t13;
+    let t90 = p.m2 * t82;
+    let t91 = p.m2 * t83;
+    let t92 = p.m2 * t84;
+    let t93 = p.m2 * (t82 * t82 + t83 * t83 + t84 * t84);
+    let t94 = t29 * t32 - t28 * t33;
+    let t95 = t24 * t33 - t25 * t32;
+    let t96 = t25 * t28 - t24 * t29;
+    let t97 = t25 + p.c3x * t22 + p.c3y * t23 + p.c3z * t24;
+    let t98 = t29 + p.c3x * t26 + p.c3y * t27 + p.c3z * t28;
+    let t99 = t33 + p.c3x * t30 + p.c3y * t31 + p.c3z * t32;
+    let t100 = p.i3xx * t22 + p.i3xy * t23 + p.i3xz * t24;
+    let t101 = p.i3xy * t22 + p.i3yy * t23 + p.i3yz * t24;
+    let t102 = p.i3xz * t22 + p.i3yz * t23 + p.i3zz * t24;
+    let t103 = p.i3xx * t26 + p.i3xy * t27 + p.i3xz * t28;
+    let t104 = p.i3xy * t26 + p.i3yy * t27 + p.i3yz * t28;
+    let t105 = p.i3xz * t26 + p.i3yz * t27 + p.i3zz * t28;
+    let t106 = p.m3 * t97;
+    let t107 = p.m3 * t98;
+    let t108 = p.m3 * t99;
+    let t109 = p.m3 * (t97 * t97 + t98 * t98 + t99 * t99);
+    let t110 = t41 * t44 - t40 * t45;
+    let t111 = t36 * t45 - t37 * t44;
+    let t112 = t37 * t40 - t36 * t41;
+    let t113 = t37 + p.c4x * t34 + p.c4y * t35 + p.c4z * t36;
+    let t114 = t41 + p.c4x * t38 + p.c4y * t39 + p.c4z * t40;
+    let t115 = t45 + p.c4x * t42 + p.c4y * t43 + p.c4z * t44;
+    let t116 = p.i4xx * t34 + p.i4xy * t35 + p.i4xz * t36;
+    let t117 = p.i4xy * t34 + p.i4yy * t35 + p.i4yz * t36;
+    let t118 = p.i4xz * t34 + p.i4yz * t35 + p.i4zz * t36;
+    let t119 = p.i4xx * t38 + p.i4xy * t39 + p.i4xz * t40;
+    let t120 = p.i4xy * t38 + p.i4yy * t39 + p.i4yz * t40;
+    let t121 = p.i4xz * t38 + p.i4yz * t39 + p.i4zz * t40;
+    let t122 = p.m4 * t113;
+    let t123 = p.m4 * t114;
+    let t124 = p.m4 * t115;
+    let t125 = p.m4 * (t113 * t113 + t114 * t114 + t115 * t115);
+    let t126 = t43 * t51 - t39 * t54;
+    let t127 = t35 * t54 - t43 * t48;
+    let t128 = t39 * t48 - t35 * t51;
+    let t129 = t48 + p.c5x * t46 + p.c5y * t47 + p.c5z * t35;
+    let t130 = t51 + p.c5x * t49 + p.c5y * t50 + p.c5z * t39;
+    let t131 = t54 + p.c5x * t52 + p.c5y * t53 + p.c5z * t43;
+    let t132 = p.i5xx * t46 + p.i5xy * t47 + p.i5xz * t35;
+    let t133 = p.i5xy * t46 + p.i5yy * t47 + p.i5yz * t35;
+    let t134 = p.i5xz * t46 + p.i5yz * t47 + p.i5zz * t35;
+    let t135 = p.i5xx * t49 + p.i5xy * t50 + p.i5xz * t39;
+    let t136 = p.i5xy * t49 + p.i5yy * t50 + p.i5yz * t39;
+    let t137 = p.i5xz * t49 + p.i5yz * t50 + p.i5zz * t39;
+    let t138 = p.m5 * t129;
+    let t139 = p.m5 * t130;
+    let t140 = p.m5 * t131;
+    let t141 = p.m5 * (t129 * t129 + t130 * t130 + t131 * t131);
+    let t142 = t51 * t63 - t54 * t60;
+    let t143 = t54 * t57 - t48 * t63;
+    let t144 = t48 * t60 - t51 * t57;
+    let t145 = t48 + p.c6x * t55 + p.c6y * t56 + p.c6z * t57;
+    let t146 = t51 + p.c6x * t58 + p.c6y * t59 + p.c6z * t60;
+    let t147 = t54 + p.c6x * t61 + p.c6y * t62 + p.c6z * t63;
+    let t148 = p.i6xx * t55 + p.i6xy * t56 + p.i6xz * t57;
+    let t149 = p.i6xy * t55 + p.i6yy * t56 + p.i6yz * t57;
+    let t150 = p.i6xz * t55 + p.i6yz * t56 + p.i6zz * t57;
+    let t151 = p.i6xx * t58 + p.i6xy * t59 + p.i6xz * t60;
+    let t152 = p.i6xy * t58 + p.i6yy * t59 + p.i6yz * t60;
+    let t153 = p.i6xz * t58 + p.i6yz * t59 + p.i6zz * t60;
+    let t154 = p.m6 * t145;
+    let t155 = p.m6 * t146;
+    let t156 = p.m6 * t147;
+    let t157 = p.m6 * (t145 * t145 + t146 * t146 + t147 * t147);
+    let t158 = t71 * t74 - t70 * t75;
+    let t159 = t66 * t75 - t67 * t74;
+    let t160 = t67 * t70 - t66 * t71;
+    let t161 = t67 + p.c7x * t64 + p.c7y * t65 + p.c7z * t66;
+    let t162 = t71 + p.c7x * t68 + p.c7y * t69 + p.c7z * t70;
+    let t163 = t75 + p.c7x * t72 + p.c7y * t73 + p.c7z * t74;
+    let t164 = p.i7xx * t64 + p.i7xy * t65 + p.i7xz * t66;
+    let t165 = p.i7xy * t64 + p.i7yy * t65 + p.i7yz * t66;
+    let t166 = p.i7xz * t64 + p.i7yz * t65 + p.i7zz * t66;
+    let t167 = p.i7xx * t68 + p.i7xy * t69 + p.i7xz * t70;
+    let t168 = p.i7xy * t68 + p.i7yy * t69 + p.i7yz * t70;
+    let t169 = p.i7xz * t68 + p.i7yz * t69 + p.i7zz * t70;
+    let t170 = p.m7 * t161;
+    let t171 = p.m7 * t162;
+    let t172 = p.m7 * t163;
+    let t173 = p.m7 * (t161 * t161 + t162 * t162 + t163 * t163);
+    let t174 = (t64 * t164 + t65 * t165 + t66 * t166) - t161 * t170 + t173;
+    let t175 = (t68 * t164 + t69 * t165 + t70 * t166) - t162 * t170;
+    let t176 = (t72 * t164 + t73 * t165 + t74 * t166) - t163 * t170;
+    let t177 = (t68 * t167 + t69 * t168 + t70 * t169) + t173 - t162 * t171;
+    let t178 = (t72 * t167 + t73 * t168 + t74 * t169) - t163 * t171;
+    let t179 = (t72 * (p.i7xx * t72 + p.i7xy * t73 + p.i7xz * t74)
+        + t73 * (p.i7xy * t72 + p.i7yy * t73 + p.i7yz * t74)
+        + t74 * (p.i7xz * t72 + p.i7yz * t73 + p.i7zz * t74)) + t173 - t163 * t172;
+    let t180 = t66 * t174 + t70 * t175 + t74 * t176 + t160 * t171 - t159 * t172;
+    let t181 = t66 * t175 + t70 * t177 + t74 * t178 + t158 * t172 - t160 * t170;
+    let t182 = t66 * t176 + t70 * t178 + t74 * t179 + t159 * t170 - t158 * t171;
+    let t183 = p.m7 * t158 - t74 * t171 + t70 * t172;
+    let t184 = p.m7 * t159 - t66 * t172 + t74 * t170;
+    let t185 = p.m7 * t160 - t70 * t170 + t66 * t171;
+    let t186 = p.m6 + p.m7;
+    let t187 = t154 + t170;
+    let t188 = t155 + t171;
+    let t189 = t156 + t172;
+    let t190 = ((t55 * t148 + t56 * t149 + t57 * t150) - t145 * t154 + t157) + t174;
+    let t191 = ((t58 * t148 + t59 * t149 + t60 * t150) - t146 * t154) + t175;
+    let t192 = ((t61 * t148 + t62 * t149 + t63 * t150) - t147 * t154) + t176;
+    let t193 = ((t58 * t151 + t59 * t152 + t60 * t153) + t157 - t146 * t155) + t177;
+    let t194 = ((t61 * t151 + t62 * t152 + t63 * t153) - t147 * t155) + t178;
+    let t195 = ((t61 * (p.i6xx * t61 + p.i6xy * t62 + p.i6xz * t63)
+        + t62 * (p.i6xy * t61 + p.i6yy * t62 + p.i6yz * t63)
+        + t63 * (p.i6xz * t61 + p.i6yz * t62 + p.i6zz * t63)) + t157 - t147 * t156)
+        + t179;
+    let t196 = t57 * t190 + t60 * t191 + t63 * t192 + t144 * t188 - t143 * t189;
+    let t197 = t57 * t191 + t60 * t193 + t63 * t194 + t142 * t189 - t144 * t187;
+    let t198 = t57 * t192 + t60 * t194 + t63 * t195 + t143 * t187 - t142 * t188;
+    let t199 = t142 * t186 - t63 * t188 + t60 * t189;
+    let t200 = t143 * t186 - t57 * t189 + t63 * t187;
+    let t201 = t144 * t186 - t60 * t187 + t57 * t188;
+    let t202 = p.m5 + t186;
+    let t203 = t138 + t187;
+    let t204 = t139 + t188;
+    let t205 = t140 + t189;
+    let t206 = ((t46 * t132 + t47 * t133 + t35 * t134) - t129 * t138 + t141) + t190;
+    let t207 = ((t49 * t132 + t50 * t133 + t39 * t134) - t130 * t138) + t191;
+    let t208 = ((t52 * t132 + t53 * t133 + t43 * t134) - t131 * t138) + t192;
+    let t209 = ((t49 * t135 + t50 * t136 + t39 * t137) + t141 - t130 * t139) + t193;
+    let t210 = ((t52 * t135 + t53 * t136 + t43 * t137) - t131 * t139) + t194;
+    let t211 = ((t52 * (p.i5xx * t52 + p.i5xy * t53 + p.i5xz * t43)
+        + t53 * (p.i5xy * t52 + p.i5yy * t53 + p.i5yz * t43)
+        + t43 * (p.i5xz * t52 + p.i5yz * t53 + p.i5zz * t43)) + t141 - t131 * t140)
+        + t195;
+    let t212 = t35 * t206 + t39 * t207 + t43 * t208 + t128 * t204 - t127 * t205;
+    let t213 = t35 * t207 + t39 * t209 + t43 * t210 + t126 * t205 - t128 * t203;
+    let t214 = t35 * t208 + t39 * t210 + t43 * t211 + t127 * t203 - t126 * t204;
+    let t215 = t126 * t202 - t43 * t204 + t39 * t205;
+    let t216 = t127 * t202 - t35 * t205 + t43 * t203;
+    let t217 = t128 * t202 - t39 * t203 + t35 * t204;
+    let t218 = p.m4 + t202;
+    let t219 = t122 + t203;
+    let t220 = t123 + t204;
+    let t221 = t124 + t205;
+    let t222 = ((t34 * t116 + t35 * t117 + t36 * t118) - t113 * t122 + t125) + t206;
+    let t223 = ((t38 * t116 + t39 * t117 + t40 * t118) - t114 * t122) + t207;
+    let t224 = ((t42 * t116 + t43 * t117 + t44 * t118) - t115 * t122) + t208;
+    let t225 = ((t38 * t119 + t39 * t120 + t40 * t121) + t125 - t114 * t123) + t209;
+    let t226 = ((t42 * t119 + t43 * t120 + t44 * t121) - t115 * t123) + t210;
+    let t227 = ((t42 * (p.i4xx * t42 + p.i4xy * t43 + p.i4xz * t44)
+        + t43 * (p.i4xy * t42 + p.i4yy * t43 + p.i4yz * t44)
+        + t44 * (p.i4xz * t42 + p.i4yz * t43 + p.i4zz * t44)) + t125 - t115 * t124)
+        + t211;
+    let t228 = t36 * t222 + t40 * t223 + t44 * t224 + t112 * t220 - t111 * t221;
+    let t229 = t36 * t223 + t40 * t225 + t44 * t226 + t110 * t221 - t112 * t219;
+    let t230 = t36 * t224 + t40 * t226 + t44 * t227 + t111 * t219 - t110 * t220;
+    let t231 = t110 * t218 - t44 * t220 + t40 * t221;
+    let t232 = t111 * t218 - t36 * t221 + t44 * t219;
+    let t233 = t112 * t218 - t40 * t219 + t36 * t220;
+    let t234 = p.m3 + t218;
+    let t235 = t106 + t219;
+    let t236 = t107 + t220;
+    let t237 = t108 + t221;
+    let t238 = ((t22 * t100 + t23 * t101 + t24 * t102) - t97 * t106 + t109) + t222;
+    let t239 = ((t26 * t100 + t27 * t101 + t28 * t102) - t98 * t106) + t223;
+    let t240 = ((t30 * t100 + t31 * t101 + t32 * t102) - t99 * t106) + t224;
+    let t241 = ((t26 * t103 + t27 * t104 + t28 * t105) + t109 - t98 * t107) + t225;
+    let t242 = ((t30 * t103 + t31 * t104 + t32 * t105) - t99 * t107) + t226;
+    let t243 = ((t30 * (p.i3xx * t30 + p.i3xy * t31 + p.i3xz * t32)
+        + t31 * (p.i3xy * t30 + p.i3yy * t31 + p.i3yz * t32)
+        + t32 * (p.i3xz * t30 + p.i3yz * t31 + p.i3zz * t32)) + t109 - t99 * t108)
+        + t227;
+    let t244 = t24 * t238 + t28 * t239 + t32 * t240 + t96 * t236 - t95 * t237;
+    let t245 = t24 * t239 + t28 * t241 + t32 * t242 + t94 * t237 - t96 * t235;
+    let t246 = t24 * t240 + t28 * t242 + t32 * t243 + t95 * t235 - t94 * t236;
+    let t247 = t94 * t234 - t32 * t236 + t28 * t237;
+    let t248 = t95 * t234 - t24 * t237 + t32 * t235;
+    let t249 = p.m2 + t234;
+    let t250 = t92 + t237;
+    let t251 = ((t18 * t85 + t19 * t86 + t13 * t87) - t83 * t90) + t239;
+    let t252 = t14 * (((t20 * t85 + t21 * t86) - t84 * t90) + t240)
+        + t13 * (((t20 * t88 + t21 * t89) - t84 * t91) + t242) + t81 * (t90 + t235)
+        - t80 * (t91 + t236);
+    let t253 = t14 * t244 + t13 * t245 + t80 * t247 + t81 * t248;
+    let t254 = t14 * t228 + t13 * t229 + t80 * t231 + t81 * t232;
+    let t255 = t14 * t212 + t13 * t213 + t80 * t215 + t81 * t216;
+    let t256 = t14 * t196 + t13 * t197 + t80 * t199 + t81 * t200;
+    let t257 = t14 * t180 + t13 * t181 + t80 * t183 + t81 * t184;
+    let t258 = t24 * t228 + t28 * t229 + t32 * t230 + t94 * t231 + t95 * t232
+        + t96 * t233;
+    let t259 = t24 * t212 + t28 * t213 + t32 * t214 + t94 * t215 + t95 * t216
+        + t96 * t217;
+    let t260 = t24 * t196 + t28 * t197 + t32 * t198 + t94 * t199 + t95 * t200
+        + t96 * t201;
+    let t261 = t24 * t180 + t28 * t181 + t32 * t182 + t94 * t183 + t95 * t184
+        + t96 * t185;
+    let t262 = t36 * t212 + t40 * t213 + t44 * t214 + t110 * t215 + t111 * t216
+        + t112 * t217;
+    let t263 = t36 * t196 + t40 * t197 + t44 * t198 + t110 * t199 + t111 * t200
+        + t112 * t201;
+    let t264 = t36 * t180 + t40 * t181 + t44 * t182 + t110 * t183 + t111 * t184
+        + t112 * t185;
+    let t265 = t35 * t196 + t39 * t197 + t43 * t198 + t126 * t199 + t127 * t200
+        + t128 * t201;
+    let t266 = t35 * t180 + t39 * t181 + t43 * t182 + t126 * t183 + t127 * t184
+        + t128 * t185;
     [
         [
-            p.i1zz + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz
-                + p.m1 * (p.c1y * p.c1y + p.c1x * p.c1x) + t17
-                + p.m2 * (t14 + p.c2z * p.c2z) + t200 + t213
-                + t1
-                    * (t1
-                        * (p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx
-                            - p.i5zz + p.i6xx - p.i6yy + p.i7xx - p.i7zz
-                            + p.m3 * (t97 - t16 + t98) + p.m2 * (t13 - t14) + t173
-                            + 2.0 * t175
-                            + t3
-                                * (t3 * t218
-                                    + 2.0 * t2
-                                        * (t85 - p.i3xy + t118
-                                            + t7 * (t223 + t225 + t226 + t227 + t228) + t6 * t233 + t235
-                                            - t236))
-                            + 2.0 * t5
-                                * (t240 + 2.0 * t253 + t256 + t257 + t258 + t259 + t261
-                                    + t264) + t7 * (2.0 * t54 + 2.0 * t92 + t151 + 2.0 * t163)
-                            + 2.0 * t9
-                                * (t119 + t166 + 2.0 * t171 + t172
-                                    + t4 * (p.o3y * t63 + p.o4x * t6 * t60))
-                            + 2.0 * t4
-                                * (t8 * (t110 + p.o4x * t6 * t63) + t265 + p.o4x * t267)
-                            + p.m5 * (t55 - t25 + t56 + t57 + t95 - t96)
-                            + p.m7 * (t38 - t37 - t93 + t94 + t95 - t96 + t129)
-                            + p.m6 * (t30 - t31 - t93 + t94 + t95 - t96)
-                            + p.m4 * (t21 - t22 + t95 - t96))
-                        + 2.0 * t0
-                            * (p.i2xy - p.m2 * p.c2x * p.c2y
-                                + t2
-                                    * (t72 - p.i3xz - p.i4xy + t248 + t249 + t250 + t251
-                                        + t5 * t273 + t274 + t275 + t277 + t278) + t3 * t288))
-                + 2.0 * t290 + 2.0 * t291 + 2.0 * t292 + t293 + t294 + t295 + t296,
-            t315,
-            t316,
-            t322,
-            t330,
-            t345,
-            t361,
+            (p.i1zz + p.m1 * (t77 * t77 + t78 * t78 + t79 * t79) - t79 * (p.m1 * t79))
+                + (((t20 * (p.i2xx * t20 + p.i2xy * t21)
+                    + t21 * (p.i2xy * t20 + p.i2yy * t21)) + t93 - t84 * t92) + t243),
+            t252,
+            t246,
+            t230,
+            t214,
+            t198,
+            t182,
         ],
         [
-            t315,
-            p.i2zz + p.i3yy + p.i4zz + p.i5yy + p.i6zz + p.i7yy + p.m2 * (t13 + t14)
-                + p.m3 * (t16 + t97 + t98) + 2.0 * t339 + 2.0 * t340
-                + t3
-                    * (t3
-                        * (p.i3xx - p.i3yy + p.i4xx - p.i4zz + p.i5xx - p.i5yy + p.i6xx
-                            - p.i6zz + p.i7xx - p.i7yy + p.m3 * (t15 - t16) + 2.0 * t202
-                            + t5
-                                * (t240 + 2.0 * t253 + 2.0 * t258 + 2.0 * t259 + 2.0 * t261)
-                            + 2.0 * t7 * (t54 + t92 + t151 + 2.0 * t163)
-                            + t9 * (t166 + 2.0 * t171 + 2.0 * t6 * (t109 + t337))
-                            + 2.0 * t6
-                                * (t8 * (t64 + t311) + p.m5 * p.c5x * (-p.o5x - t18))
-                            + 2.0 * p.o4x * t4 * t263
-                            + p.m7 * (t36 - t37 - t93 - t96 + t129)
-                            + p.m5 * (t24 - t25 - t93 - t96)
-                            + p.m6 * (t42 - t31 - t93 - t96) + p.m4 * (t81 - t22 - t96))
-                        + 2.0 * t2 * t306)
-                + t7
-                    * (2.0 * t78 + 2.0 * t79 + t205 + 2.0 * t212
-                        + 2.0 * p.o3y * t5 * t53)
-                + 2.0 * t4 * (t217 + t265 + t268 + t308 + t309)
-                + 2.0 * t5 * (t195 + t196 + t198 + t256 + t264) + t362 + 2.0 * t363
-                + p.m7 * (t37 + t38 + t93 + t94 + t95 + t96 + t148)
-                + p.m5 * (t25 + t56 + t57 + t93 + t95 + t96)
-                + p.m6 * (t30 + t31 + t93 + t94 + t95 + t96)
-                + p.m4 * (t21 + t22 + t95 + t96),
-            t364,
-            t365,
-            t366,
-            t367,
-            t368,
+            t252,
+            t14
+                * (t14 * (((t16 * t85 + t17 * t86 + t14 * t87) - t82 * t90 + t93) + t238)
+                    + t13 * t251 - t81 * t250)
+                + t13
+                    * (t14 * t251
+                        + t13
+                            * (((t18 * t88 + t19 * t89
+                                + t13 * (p.i2xz * t18 + p.i2yz * t19 + p.i2zz * t13)) + t93
+                                - t83 * t91) + t241) + t80 * t250)
+                + t80 * (t80 * t249 + t13 * t250) + t81 * (t81 * t249 - t14 * t250),
+            t253,
+            t254,
+            t255,
+            t256,
+            t257,
         ],
         [
-            t316,
-            t364,
-            p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz + t17 + t200 + t213 + 2.0 * t290
-                + 2.0 * t291 + 2.0 * t292 + t293 + t294 + t295 + t296,
-            t321,
-            t329,
-            t344,
-            t360,
+            t246,
+            t253,
+            t24 * t244 + t28 * t245 + t32 * t246 + t94 * t247 + t95 * t248
+                + t96 * (t96 * t234 - t28 * t235 + t24 * t236),
+            t258,
+            t259,
+            t260,
+            t261,
         ],
         [
-            t322,
-            t365,
-            t321,
-            p.i4zz + p.i5yy + p.i6zz + p.i7yy + p.m4 * (t21 + t22) + t237 + 2.0 * t339
-                + 2.0 * t340 + t362 + 2.0 * t363 + p.m7 * (t37 + t38 + t93 + t94 + t148)
-                + p.m5 * (t25 + t56 + t57 + t93) + p.m6 * (t30 + t31 + t93 + t94),
-            t369,
-            t370,
-            t371,
+            t230,
+            t254,
+            t258,
+            t36 * t228 + t40 * t229 + t44 * t230 + t110 * t231 + t111 * t232
+                + t112 * t233,
+            t262,
+            t263,
+            t264,
         ],
         [
-            t330,
-            t366,
-            t329,
-            t369,
-            p.i5zz + p.i6yy + p.i7zz + t26 + t106 + t120 + t142,
-            t372,
-            t373,
+            t214,
+            t255,
+            t259,
+            t262,
+            t35 * t212 + t39 * t213 + t43 * t214 + t126 * t215 + t127 * t216
+                + t128 * t217,
+            t265,
+            t266,
         ],
-        [t345, t367, t344, t370, t372, p.i6zz + p.i7yy + t32 + t164 + t341, t374],
-        [t361, t368, t360, t371, t373, t374, t39],
+        [
+            t198,
+            t256,
+            t260,
+            t263,
+            t265,
+            t57 * t196 + t60 * t197 + t63 * t198 + t142 * t199 + t143 * t200
+                + t144 * t201,
+            t76,
+        ],
+        [
+            t182,
+            t257,
+            t261,
+            t264,
+            t266,
+            t76,
+            p.i7zz + p.m7 * (p.c7y * p.c7y + p.c7x * p.c7x),
+        ],
     ]
 }
 /// C(q, q̇) of eq. 1, derived from M by the Christoffel symbols of the first kind, C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ (Ṁ − 2C skew-symmetric, Property 2).
@@ -929,6 +679,7 @@ pub fn coriolis_matrix(
     q: &[f64; DOF],
     dq: &[f64; DOF],
 ) -> [[f64; DOF]; DOF] {
+    let q1 = q[0];
     let q2 = q[1];
     let q3 = q[2];
     let q4 = q[3];
@@ -942,1569 +693,1024 @@ pub fn coriolis_matrix(
     let dq5 = dq[4];
     let dq6 = dq[5];
     let dq7 = dq[6];
-    let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = q7.cos();
-    let t11 = q7.sin();
-    let t12 = p.o7x * t9;
-    let t13 = p.c3y * p.c3y;
-    let t14 = p.c3x * p.c3x;
-    let t15 = p.o3y * t5;
-    let t16 = p.o4x * t4;
-    let t17 = t16 - t15;
-    let t18 = p.o3y * t4;
-    let t19 = p.o4x * t5;
-    let t20 = -t18 - t19;
-    let t21 = p.c4y * p.c4y;
-    let t22 = p.c4x * p.c4x;
-    let t23 = p.c5x * t6;
-    let t24 = p.c5y * p.c5y;
-    let t25 = p.c5x * p.c5x;
-    let t26 = p.o5x * t6 * t8;
-    let t27 = p.o5y * t9;
-    let t28 = p.o5x * t6 * t9;
-    let t29 = p.o5y * t8;
-    let t30 = p.c6y * p.c6y;
-    let t31 = p.c6x * p.c6x;
-    let t32 = p.o7x * t10;
-    let t33 = p.c7x * t10;
-    let t34 = p.c7y * t11;
-    let t35 = p.c7y * p.c7y;
-    let t36 = p.c7x * p.c7x;
-    let t37 = p.o7x * p.m7 * p.c7y * t11;
-    let t38 = p.c7z * p.c7z;
-    let t39 = p.i7zz + p.m7 * (t35 + t36);
-    let t40 = p.m6 * p.c6x * p.c6y;
-    let t41 = p.m5 * (t25 - t24);
-    let t42 = p.c6z * p.c6z;
-    let t43 = p.m6 * (t31 - t42);
-    let t44 = p.m7 * p.c7y * (-p.c7x - t32);
-    let t45 = p.m6 * p.c6x * p.c6z;
-    let t46 = p.c7x * t11;
-    let t47 = p.c7y * t10;
-    let t48 = -t46 - t47;
-    let t49 = p.m6 * p.c6y * p.c6z;
-    let t50 = p.m5 * p.c5x * p.c5y;
-    let t51 = t50 - p.i5xy;
-    let t52 = p.m5 * p.c5y;
-    let t53 = p.m6 * p.c6z;
-    let t54 = p.m7 * t48 + t52 - t53;
-    let t55 = p.o5x * t54;
-    let t56 = p.o5x * (-p.o5x - 2.0 * t23);
-    let t57 = p.o5y * (p.o5y + 2.0 * p.c5z);
-    let t58 = p.c5z * p.c5z;
-    let t59 = p.m6 * p.c6y;
-    let t60 = p.m7 * p.c7z;
-    let t61 = t59 - t60;
-    let t62 = p.o5y * t61;
-    let t63 = p.m6 * p.c6x;
-    let t64 = p.m7 * (t34 - p.o7x - t33) - t63;
-    let t65 = p.o5x * t64;
-    let t66 = t46 + t47;
-    let t67 = p.o5y * t54;
-    let t68 = p.m5 * p.c5y * p.c5z;
-    let t69 = -p.m5 - p.m6 - p.m7;
-    let t70 = p.o5y * t69;
-    let t71 = t60 - t59;
-    let t72 = p.m5 * p.c5z;
-    let t73 = p.m4 * p.c4x * p.c4y;
-    let t74 = p.m4 * p.c4y;
-    let t75 = p.m5 * (t24 - t25);
-    let t76 = p.m6 * (t42 - t31);
-    let t77 = p.m7 * p.c7y * (p.c7x + t32);
-    let t78 = p.i5xy - t50;
-    let t79 = t53 - t52 + p.m7 * t66;
-    let t80 = p.o4x * t4 * t79;
-    let t81 = p.o5x * t79;
-    let t82 = p.m4 * p.c4x;
-    let t83 = p.c4z * p.c4z;
-    let t84 = p.o5y * t79;
-    let t85 = p.o5x * t4 * t54;
-    let t86 = p.m4 * p.c4x * p.c4z;
-    let t87 = p.m3 * p.c3x * p.c3y;
-    let t88 = p.o5y * (-p.o5y - 2.0 * p.c5z);
-    let t89 = p.o5y * t71;
-    let t90 = t63 + p.m7 * (p.o7x + t33 - t34);
-    let t91 = p.o5x * t90;
-    let t92 = p.m5 + p.m6 + p.m7;
-    let t93 = p.o5y * t92;
-    let t94 = p.o4x * t4 * t54;
-    let t95 = p.o5x * p.o5x;
-    let t96 = p.o5y * p.o5y;
-    let t97 = p.o3y * p.o3y;
-    let t98 = p.o4x * p.o4x;
-    let t99 = p.o3y * t4 * t61;
-    let t100 = p.o5x * t5 * t79;
-    let t101 = p.o3y * (p.m3 * p.c3y - p.m4 * p.c4z);
-    let t102 = p.m4 * p.c4y * p.c4z;
-    let t103 = t102 - p.i4yz;
-    let t104 = t4 * t103;
-    let t105 = p.m3 * p.c3y * p.c3z;
-    let t106 = p.o7x * (p.o7x + 2.0 * t33 - 2.0 * t34);
-    let t107 = p.o5x * t4 * t79;
-    let t108 = p.o3y * t4 * t71;
-    let t109 = p.o5x * t61;
-    let t110 = p.o3y * t71;
-    let t111 = p.o5x * t71;
-    let t112 = p.o4x * t71;
-    let t113 = p.o5x * t6 * t79;
-    let t114 = t18 - p.o5y + t19;
-    let t115 = p.i4yz - t102;
-    let t116 = t5 * t115;
-    let t117 = p.o5x * t5 * t54;
-    let t118 = t4 * t115;
-    let t119 = p.o5x * t6 * t71;
-    let t120 = p.o5x - t15 + t16;
-    let t121 = t5 * t103;
-    let t122 = p.o5x * t6 * t61;
-    let t123 = t34 - t33;
-    let t124 = p.i7yy - p.i7xx + p.m7 * (t36 - t35);
-    let t125 = t11 * t124;
-    let t126 = p.m7 * p.c7x * p.c7y;
-    let t127 = t126 - p.i7xy;
-    let t128 = t10 * t127;
-    let t129 = p.o7x * p.m7 * p.c7y;
-    let t130 = t125 + 2.0 * t128 + 2.0 * t129;
-    let t131 = t11 * t130;
-    let t132 = p.o7x * (-p.o7x - 2.0 * t33);
-    let t133 = p.i6xx - p.i6yy + p.i7xx - p.i7zz + p.m6 * (t30 - t31) + t131
-        + p.m7 * (t38 - t36 + t132);
-    let t134 = t9 * t133;
-    let t135 = p.m7 * p.c7x * p.c7z;
-    let t136 = t135 - p.i7xz;
-    let t137 = t10 * t136;
-    let t138 = p.m7 * p.c7y * p.c7z;
-    let t139 = p.i7yz - t138;
-    let t140 = t11 * t139;
-    let t141 = p.o7x * p.m7 * p.c7z;
-    let t142 = p.i6xy - t40 + t137 + t140 + t141;
-    let t143 = t8 * t142;
-    let t144 = t134 + 2.0 * t143;
-    let t145 = p.i7xx - p.i7yy + p.m7 * (t35 - t36);
-    let t146 = t11 * t145;
-    let t147 = p.i7xy - t126;
-    let t148 = t10 * t147;
-    let t149 = t146 - t129 + 2.0 * t148;
-    let t150 = t11 * t149;
-    let t151 = p.o7x * (p.o7x + 2.0 * t33);
-    let t152 = p.m7 * (t36 - t35 + t151);
-    let t153 = p.i5yy - p.i5xx - p.i6xx + p.i6zz - p.i7xx + p.i7yy + t41 + t43
-        + 2.0 * t150 + t152;
-    let t154 = p.i5yy - p.i5xx - p.i6xx + p.i6zz - p.i7xx + p.i7yy + t41 + t43
-        + t9 * t144 + 2.0 * t150 + t152;
-    let t155 = t7 * t154;
-    let t156 = t10 * t145;
-    let t157 = t11 * t127;
-    let t158 = p.o7x * p.m7 * p.c7x;
-    let t159 = t156 + 2.0 * t157 - t158;
-    let t160 = p.i6xz + p.i7xy + t44 - t45 + t11 * t159;
-    let t161 = t8 * t160;
-    let t162 = t10 * t139;
-    let t163 = p.i7xz - t135;
-    let t164 = t11 * t163;
-    let t165 = t49 - p.i6yz + t162 + t164;
-    let t166 = t9 * t165;
-    let t167 = t50 - p.i5xy + t161 + t166;
-    let t168 = t6 * t167;
-    let t169 = 2.0 * t55 + t155 + 2.0 * t168;
-    let t170 = t146 - 2.0 * t129 + 2.0 * t148;
-    let t171 = p.i6yy - p.i6xx - p.i7xx + p.i7zz + p.m6 * (t31 - t30) + t11 * t170
-        + p.m7 * (t36 - t38 + t151);
-    let t172 = t9 * t171;
-    let t173 = t10 * t163;
-    let t174 = t138 - p.i7yz;
-    let t175 = t11 * t174;
-    let t176 = t40 - p.i6xy - t141 + t173 + t175;
-    let t177 = t8 * t176;
-    let t178 = p.o5y * t90;
-    let t179 = t122 + t172 + 2.0 * t177 + t178;
-    let t180 = t125 + 2.0 * t128 + 2.0 * p.m7 * p.c7y * (p.o7x + t26);
-    let t181 = t11 * t180;
-    let t182 = p.m7 * (-p.o7x - t33) - t63;
-    let t183 = p.o5x * t6 * t182;
-    let t184 = t62 + t183;
-    let t185 = t8 * t184;
-    let t186 = p.i4xx - p.i4yy + p.i5xx - p.i5zz + p.i6xx - p.i6yy + p.i7xx - p.i7zz
-        + p.m5 * (t56 - t25 + t57 + t58) + p.m4 * (t21 - t22) + t7 * t169
-        + 2.0 * t9 * t179 + t181 + 2.0 * t185 + p.m7 * (t38 - t36 - t95 + t96 + t132)
-        + p.m6 * (t30 - t31 - t95 + t96);
-    let t187 = t5 * t186;
-    let t188 = t8 * t133;
-    let t189 = t9 * t176;
-    let t190 = t62 + t188 + 2.0 * t189;
-    let t191 = t6 * t190;
-    let t192 = t7 * t160;
-    let t193 = t65 + t191 + t192;
-    let t194 = p.o5y * t64;
-    let t195 = p.o5y * t8 * t64;
-    let t196 = p.m5 * p.c5x * (-p.o5y - p.c5z);
-    let t197 = p.i5xz + p.i6xy - t40 + t137 + t140 + t141 + t195 + t196;
-    let t198 = t6 * t197;
-    let t199 = t10 * t174;
-    let t200 = t11 * t136;
-    let t201 = p.i6yz - t49 + t199 + t200;
-    let t202 = t8 * t201;
-    let t203 = t67 - p.i5yz + t68 + t202;
-    let t204 = t7 * t203;
-    let t205 = p.o5x * t8 * t71;
-    let t206 = p.o5x * (t70 - t72);
-    let t207 = p.i4xy - t73 + t9 * t193 + t198 + t204 + t205 + t206;
-    let t208 = t4 * t207;
-    let t209 = p.o4x * t9 * t64;
-    let t210 = p.o4x * t8 * t71;
-    let t211 = t70 - t72 - t74;
-    let t212 = p.o4x * t211;
-    let t213 = t187 + 2.0 * t208 + 2.0 * t209 + 2.0 * t210 + 2.0 * t212;
-    let t214 = t172 + 2.0 * t177;
-    let t215 = t125 + 2.0 * t128 + t129;
-    let t216 = t11 * t215;
-    let t217 = p.m7 * (t35 - t36 + t132);
-    let t218 = p.i5xx - p.i5yy + p.i6xx - p.i6zz + p.i7xx - p.i7yy + t75 + t76
-        + 2.0 * t216 + t217;
-    let t219 = p.i5xx - p.i5yy + p.i6xx - p.i6zz + p.i7xx - p.i7yy + t75 + t76
-        + t9 * t214 + 2.0 * t216 + t217;
-    let t220 = t7 * t219;
-    let t221 = t10 * t124;
-    let t222 = t11 * t147;
-    let t223 = t158 + t221 + 2.0 * t222;
-    let t224 = t45 - p.i6xz - p.i7xy + t77 + t11 * t223;
-    let t225 = t8 * t224;
-    let t226 = t9 * t201;
-    let t227 = p.i5xy - t50 + t225 + t226;
-    let t228 = t6 * t227;
-    let t229 = t80 + t81 + t220 + 2.0 * t228;
-    let t230 = p.o4x * t4 * t71;
-    let t231 = t111 + t230;
-    let t232 = t134 + 2.0 * t143 + 2.0 * t6 * t231;
-    let t233 = t9 * t232;
-    let t234 = p.o4x * t4 * t90;
-    let t235 = t91 + t234;
-    let t236 = t8 * t235 + p.m5 * p.c5x * (p.o5x + t16);
-    let t237 = p.o5x * t92;
-    let t238 = t82 + t237;
-    let t239 = p.o4x * t238;
-    let t240 = p.i3yy - p.i3xx - p.i4xx + p.i4zz - p.i5xx + p.i5yy - p.i6xx + p.i6zz
-        - p.i7xx + p.i7yy + p.m3 * (t14 - t13) + 2.0 * t150 + t5 * t213 + 2.0 * t7 * t229
-        + t233 + 2.0 * t6 * t236 + 2.0 * p.o4x * t4 * t238
-        + p.m7 * (t36 - t35 + t95 + t98 + t151) + p.m5 * (t25 - t24 + t95 + t98)
-        + p.m6 * (t31 - t42 + t95 + t98) + p.m4 * (t22 - t83 + t98);
-    let t241 = t3 * t240;
-    let t242 = t6 * t154;
-    let t243 = t7 * t227;
-    let t244 = p.o5x * t8 * t90;
-    let t245 = p.o5x * t9 * t71;
-    let t246 = p.o5x * p.m5 * p.c5x;
-    let t247 = t242 + 2.0 * t243 + t244 + t245 + t246;
-    let t248 = t4 * t247;
-    let t249 = p.i5xz + p.i6xy - t40 + t137 + t140 + t141 + t195 + t196 + t9 * t190;
-    let t250 = t5 * t249;
-    let t251 = p.o4x * t8 * t90;
-    let t252 = p.o4x * t9 * t71;
-    let t253 = p.o4x * p.m5 * p.c5x;
-    let t254 = t251 + t252 + t253;
-    let t255 = t248 + t250 + t251 + t252 + t253;
-    let t256 = t9 * t224;
-    let t257 = t8 * t165;
-    let t258 = p.i5yz - t68 + t84 + t257;
-    let t259 = p.i5yz - t68 + t84 + t256 + t257;
-    let t260 = t5 * t259;
-    let t261 = p.o4x * t54 + t85 + t260;
-    let t262 = p.i4xz - p.i5xy + t50 - t86 + t161 + t166;
-    let t263 = t4 * t262;
-    let t264 = p.o4x * p.m4 * p.c4z;
-    let t265 = t87 - p.i3xy + t121 + t7 * t255 + t6 * t261 + t263 - t264;
-    let t266 = t241 + 2.0 * t2 * t265;
-    let t267 = 2.0 * t81 + t220 + 2.0 * t228;
-    let t268 = t119 + t134 + 2.0 * t143 + t194;
-    let t269 = t146 + 2.0 * t148 + 2.0 * p.m7 * p.c7y * (-p.o7x - t26);
-    let t270 = t63 + p.m7 * (p.o7x + t33);
-    let t271 = p.o5x * t6 * t270;
-    let t272 = t89 + t271;
-    let t273 = p.i4yy - p.i4xx - p.i5xx + p.i5zz - p.i6xx + p.i6yy - p.i7xx + p.i7zz
-        + p.m5 * (t25 - t58 + p.o5x * (p.o5x + 2.0 * t23) + t88) + p.m4 * (t22 - t21)
-        + t7 * t267 + 2.0 * t9 * t268 + t11 * t269 + 2.0 * t8 * t272
-        + p.m7 * (t36 - t38 + t95 - t96 + t151) + p.m6 * (t31 - t30 + t95 - t96);
-    let t274 = t5 * t273;
-    let t275 = t8 * t171;
-    let t276 = t9 * t142;
-    let t277 = t89 + t275 + 2.0 * t276;
-    let t278 = t6 * t277;
-    let t279 = t7 * t224;
-    let t280 = t91 + t278 + t279;
-    let t281 = p.o5y * t8 * t90;
-    let t282 = p.m5 * p.c5x * (p.o5y + p.c5z);
-    let t283 = t40 - p.i5xz - p.i6xy - t141 + t173 + t175 + t281 + t282;
-    let t284 = t6 * t283;
-    let t285 = t7 * t258;
-    let t286 = p.o5x * t8 * t61;
-    let t287 = p.o5x * (t72 + t93);
-    let t288 = t73 - p.i4xy + t9 * t280 + t284 + t285 + t286 + t287;
-    let t289 = t4 * t288;
-    let t290 = p.o3y * t8 * t64;
-    let t291 = p.o3y * t9 * t61;
-    let t292 = p.o3y * p.m5 * p.c5x;
-    let t293 = t290 + t291 - t292;
-    let t294 = t6 * t293;
-    let t295 = p.o3y * t7 * t54;
-    let t296 = p.o4x * t9 * t90;
-    let t297 = p.o4x * t8 * t61;
-    let t298 = t72 + t74 + t93;
-    let t299 = p.o4x * t298;
-    let t300 = p.o5x * t69;
-    let t301 = t300 - t82;
-    let t302 = p.o3y * t301;
-    let t303 = t274 + 2.0 * t289 + t294 + t295 + t296 + t297 + t299 + t302;
-    let t304 = 2.0 * t55 + 2.0 * t94 + t155 + 2.0 * t168;
-    let t305 = p.o3y * t64 + p.o4x * t6 * t61;
-    let t306 = t122 + t172 + 2.0 * t177 + t178 + t4 * t305;
-    let t307 = t110 + p.o4x * t6 * t64;
-    let t308 = p.o3y * t211;
-    let t309 = p.m5 * p.c5x * t6;
-    let t310 = t300 - t82 - t309;
-    let t311 = t8 * t307 + t308 + p.o4x * t310;
-    let t312 = p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
-        + p.i6xx - p.i6yy + p.i7xx - p.i7zz
-        + p.m3 * (p.o3y * (p.o3y - 2.0 * p.c3z) - t14 + p.c3z * p.c3z)
-        + p.m2 * (p.c2y * p.c2y - p.c2x * p.c2x) + t181 + 2.0 * t185 + t3 * t266
-        + 2.0 * t5 * t303 + t7 * t304 + 2.0 * t9 * t306 + 2.0 * t4 * t311
-        + p.m5 * (t56 - t25 + t57 + t58 + t97 - t98)
-        + p.m7 * (t38 - t36 - t95 + t96 + t97 - t98 + t132)
-        + p.m6 * (t30 - t31 - t95 + t96 + t97 - t98) + p.m4 * (t21 - t22 + t97 - t98);
-    let t313 = t4 * t273;
-    let t314 = t5 * t207;
-    let t315 = t6 * t254;
-    let t316 = p.o4x * t7 * t79;
-    let t317 = p.o3y * t9 * t90;
-    let t318 = p.o3y * t8 * t61;
-    let t319 = p.o3y * t298;
-    let t320 = t239 + t313 + 2.0 * t314 + t315 + t316 + t317 + t318 + t319;
-    let t321 = t89 + t99 + t275 + 2.0 * t276;
-    let t322 = t91 + t234 + t279 + t6 * t321;
-    let t323 = t9 * t322;
-    let t324 = p.o4x * t61 + p.o3y * t6 * t64;
-    let t325 = t295 + t299 + t8 * t324 + p.o3y * t310;
-    let t326 = t4 * t325;
-    let t327 = p.m3 * p.c3x;
-    let t328 = p.o3y * (p.o4x * (-p.m4 - p.m5 - p.m6 - p.m7) - t327);
-    let t329 = p.m3 * p.c3x * p.c3z;
-    let t330 = t73 - p.i3xz - p.i4xy + t284 + t285 + t286 + t287 + t323 + t326 + t328
-        + t329;
-    let t331 = t73 - p.i3xz - p.i4xy + t284 + t285 + t286 + t287 + t5 * t320 + t323
-        + t326 + t328 + t329;
-    let t332 = t6 * t219;
-    let t333 = t7 * t167;
-    let t334 = p.o5x * t8 * t64;
-    let t335 = p.o5x * t9 * t61;
-    let t336 = t332 - t246 + 2.0 * t333 + t334 + t335;
-    let t337 = t5 * t336;
-    let t338 = t4 * t249;
-    let t339 = p.o3y * t8 * t90;
-    let t340 = p.o3y * t9 * t71;
-    let t341 = t292 + t339 + t340;
-    let t342 = t292 + t337 + t338 + t339 + t340;
-    let t343 = t4 * t259;
-    let t344 = p.o3y * t54 + t100 + t343;
-    let t345 = p.i5xy - p.i4xz - t50 + t86 + t225 + t226;
-    let t346 = t5 * t345;
-    let t347 = p.i3yz + t101 + t104 - t105 + t346;
-    let t348 = p.i3yz + t101 + t104 - t105 + t7 * t342 + t6 * t344 + t346;
-    let t349 = t3 * t348;
-    let t350 = p.i2xy - p.m2 * p.c2x * p.c2y + t2 * t331 + t349;
-    let t351 = t251 + t253;
-    let t352 = t6 * t351;
-    let t353 = t239 + t316 + t352;
-    let t354 = t244 + t246;
-    let t355 = t6 * t354;
-    let t356 = p.o5x * t7 * t79;
-    let t357 = t2 * t240;
-    let t358 = t4 * t336;
-    let t359 = t40 - p.i5xz - p.i6xy - t141 + t173 + t175 + t281 + t282 + t9 * t277;
-    let t360 = t5 * t359;
-    let t361 = p.o4x * t8 * t64;
-    let t362 = p.o4x * t9 * t61;
-    let t363 = t361 - t253 + t362;
-    let t364 = t358 - t253 + t360 + t361 + t362;
-    let t365 = t9 * t160;
-    let t366 = t67 - p.i5yz + t68 + t202 + t365;
-    let t367 = t5 * t366;
-    let t368 = p.o4x * t79 + t107 + t367;
-    let t369 = t4 * t345;
-    let t370 = p.i3xy - t87 + t116 + t264 + t7 * t364 + t6 * t368 + t369;
-    let t371 = t3 * t370;
-    let t372 = t357 + 2.0 * t371;
-    let t373 = t4 * t186;
-    let t374 = t5 * t288;
-    let t375 = t6 * t363;
-    let t376 = p.o3y * t9 * t64;
-    let t377 = p.o3y * t8 * t71;
-    let t378 = p.o4x * t301;
-    let t379 = t308 + t373 + 2.0 * t374 + t375 + p.o4x * t7 * t54 + t376 + t377 + t378;
-    let t380 = t62 + t108 + t188 + 2.0 * t189;
-    let t381 = p.o4x * t4 * t64;
-    let t382 = t65 + t381;
-    let t383 = t65 + t192 + t6 * t380 + t381;
-    let t384 = t112 + p.o3y * t6 * t90;
-    let t385 = p.o3y * t7 * t79;
-    let t386 = t212 + t8 * t384 + t385 + p.o3y * (t82 + t237 + t309);
-    let t387 = p.i3xz + p.i4xy - t73 + t198 + t204 + t205 + t206 - t329 + t5 * t379
-        + t9 * t383 + t4 * t386 + p.o3y * (t327 + p.o4x * (p.m4 + p.m5 + p.m6 + p.m7));
-    let t388 = t7 * t165;
-    let t389 = t109 + t6 * t214 + 2.0 * t388;
-    let t390 = t4 * t190;
-    let t391 = t110 + t5 * t389 + t390;
-    let t392 = t111 + t6 * t144 + 2.0 * t7 * t201;
-    let t393 = t5 * t190;
-    let t394 = t112 + t4 * t392 + t393;
-    let t395 = t0 * t2 * t391 + t1 * t394;
-    let t396 = t65 + 2.0 * t192;
-    let t397 = t6 * t218 - t246 + t8 * t396 + 2.0 * t7 * t51;
-    let t398 = t4 * t197;
-    let t399 = t292 + t339;
-    let t400 = t292 + t339 + t5 * t397 + t398;
-    let t401 = t91 + 2.0 * t279;
-    let t402 = t246 + t6 * t153 + t8 * t401 + 2.0 * t7 * t78;
-    let t403 = t5 * t197;
-    let t404 = t251 + t253 + t4 * t402 + t403;
-    let t405 = p.i5xy - p.i4xz - t50 + t86 + t113 + t225 + t226 + t7 * t336;
-    let t406 = t2 * t320 + t3 * t405;
-    let t407 = t102 - p.i4yz + t7 * t249 + t6 * t259;
-    let t408 = p.o3y * t6 * t54;
-    let t409 = p.i3yz + t101 - t105 + t4 * t407 + t7 * t341 + t408;
-    let t410 = t358 + t360;
-    let t411 = 2.0 * t55 + t94 + t155 + 2.0 * t168 + p.o3y * t5 * t79;
-    let t412 = t3 * t411;
-    let t413 = t2 * t410 + t412;
-    let t414 = t317 + t318 + t319 + t375 + t378;
-    let t415 = t6 * t341;
-    let t416 = t296 + t297 + t299 + t415 + p.o3y * t238;
-    let t417 = t125 + 2.0 * t128 + 2.0 * p.m7 * p.c7y * (p.o7x + t26 + t27);
-    let t418 = t335 - t246 + p.o5x * t8 * t182;
-    let t419 = p.o5y * t9 * t182;
-    let t420 = p.o5y * t8 * t71;
-    let t421 = t4 * t414 - p.i4zz - p.i5yy - p.i6zz - p.i7yy + t5 * t416 + t11 * t417
-        + 2.0 * t6 * t418 + 2.0 * t419 + 2.0 * t420
-        + p.m7 * (t132 - t36 - t38 - t95 - t96) + p.m5 * (t88 - t25 - t58 - t95)
-        + p.m6 * (-t30 - t31 - t95 - t96) + p.m4 * (-t21 - t22);
-    let t422 = t3 * t421;
-    let t423 = t107 + t367;
-    let t424 = t116 + t369 + t6 * t423;
-    let t425 = t5 * t247;
-    let t426 = t4 * t359;
-    let t427 = t425 + t426;
-    let t428 = t4 * t366;
-    let t429 = t117 + t428;
-    let t430 = t5 * t262;
-    let t431 = t278 + t279;
-    let t432 = t119 + t134 + 2.0 * t143;
-    let t433 = t5 * t432;
-    let t434 = p.o3y * t6 * t61 + t4 * t431 + t433;
-    let t435 = t284 + t285;
-    let t436 = p.i5zz + p.i6yy + p.i7zz + p.m5 * (t24 + t25) + p.m6 * (t31 + t42)
-        + p.m7 * (t35 + t36 + t106) + t355 + t356;
-    let t437 = t5 * t436;
-    let t438 = t290 - t292;
-    let t439 = t295 + t9 * t434 + t4 * t435 + t437 + t6 * t438;
-    let t440 = t62 + t108 + t188 + 2.0 * t189 + p.o4x * t5 * t71;
-    let t441 = p.o3y * t4 * t90;
-    let t442 = p.o4x * t5 * t90;
-    let t443 = t194 + t441 + t442;
-    let t444 = t8 * t443;
-    let t445 = p.i5xz + p.i6xy - t40 + p.m5 * p.c5x * (t18 - p.o5y - p.c5z + t19) + t137
-        + t140 + t141 + t9 * t440 + t444;
-    let t446 = p.o3y * t4 * t54;
-    let t447 = p.o4x * t5 * t54;
-    let t448 = p.i5yz - t68 + t84 + t256 + t257 + t446 + t447;
-    let t449 = t7 * t445 + t6 * t448;
-    let t450 = t3 * t449;
-    let t451 = t191 + t192;
-    let t452 = t5 * t451;
-    let t453 = t4 * t432;
-    let t454 = p.o4x * t6 * t71 + t452 + t453;
-    let t455 = t198 + t204;
-    let t456 = t5 * t455;
-    let t457 = t4 * t436;
-    let t458 = t125 + 2.0 * t128 + p.m7 * p.c7y * (2.0 * p.o7x + t27);
-    let t459 = p.m7 * (t132 - t36 - t38);
-    let t460 = p.m6 * (-t30 - t31);
-    let t461 = t419 - p.i6zz - p.i7yy + t420 + t11 * t458 + t459 + t460;
-    let t462 = t225 + t226;
-    let t463 = t6 * t462;
-    let t464 = t7 * t461 + t463;
-    let t465 = p.o5x * p.c7y * t7;
-    let t466 = p.o7x * p.c7x;
-    let t467 = t156 + 2.0 * t157 + p.m7 * (t465 - t466);
-    let t468 = p.i6xz + p.i7xy + t44 - t45 + t11 * t467 + p.o5x * t7 * t182;
-    let t469 = p.i6yz - t49 + t199 + t200 + p.o5x * t7 * t71;
-    let t470 = t9 * t468 + t8 * t469;
-    let t471 = t5 * t470;
-    let t472 = t317 + t318;
-    let t473 = t4 * t464 + t471 + t7 * t472;
-    let t474 = t9 * t443;
-    let t475 = p.o4x * t5 * t61;
-    let t476 = t89 + t99 + t475;
-    let t477 = t131 - p.i6zz - p.i7yy + t459 + t460 + t474 + t8 * t476;
-    let t478 = p.o3y * t5 * t90;
-    let t479 = t65 + t192 + t381 + t478;
-    let t480 = p.o4x * t4 * t61;
-    let t481 = p.o3y * t5 * t71;
-    let t482 = t109 + t388 + t480 + t481;
-    let t483 = t6 * t477 + t8 * t479 + t9 * t482;
-    let t484 = t3 * t483;
-    let t485 = t146 + 2.0 * t148 + p.m7 * p.c7y * (-2.0 * p.o7x - t27);
-    let t486 = p.i6zz + p.i7yy + p.m6 * (t30 + t31) + t11 * t485 + p.o5y * t9 * t270
-        + p.o5y * t8 * t61 + p.m7 * (t36 + t38 + t151);
-    let t487 = t7 * t486;
-    let t488 = t161 + t166;
-    let t489 = t487 + t6 * t488;
-    let t490 = t5 * t489;
-    let t491 = t4 * t470;
-    let t492 = t209 + t210;
-    let t493 = p.m7 * (p.o7x * t123 - t35 - t36);
-    let t494 = t493 - p.i7zz;
-    let t495 = t9 * t494;
-    let t496 = t137 + t140;
-    let t497 = t8 * t496;
-    let t498 = p.o5y * p.m7 * t123;
-    let t499 = t495 + t497 + t498;
-    let t500 = t6 * t499;
-    let t501 = p.c7z - t29;
-    let t502 = p.m7 * p.c7y * t501 - p.i7yz;
-    let t503 = p.m7 * p.c7x * t501 - p.i7xz;
-    let t504 = t10 * t502 + t11 * t503;
-    let t505 = t500 + t7 * t504;
-    let t506 = p.o5x * p.m7 * t48;
-    let t507 = t493 - p.i7zz + p.o5x * p.m7 * t7 * t48;
-    let t508 = t173 + t175;
-    let t509 = t9 * t508;
-    let t510 = p.o5x * p.m7 * t123;
-    let t511 = t8 * t507 + t509 + p.o5x * p.m7 * t6 * t123;
-    let t512 = t5 * t511;
-    let t513 = t33 - t34;
-    let t514 = t4 * t505 + t512 + p.o3y * p.m7 * t6 * t513
-        + p.o3y * p.m7 * t7 * t8 * t66;
-    let t515 = t8 * t163 + p.m7 * p.c7x * (p.o5y + t12 - t18 - t19);
-    let t516 = t8 * t174 + p.m7 * p.c7y * (t18 - p.o5y - t12 + t19);
-    let t517 = t10 * t515 + t11 * t516 + t9 * t39;
-    let t518 = p.m7 * p.c7y * t10 * t114 + p.m7 * p.c7x * t11 * t114;
-    let t519 = t199 + t200 + t8 * t518;
-    let t520 = p.m7 * p.c7y * t10 * t120 + p.m7 * p.c7x * t11 * t120;
-    let t521 = t7 * t517 + t6 * t519 + t9 * t520;
-    let t522 = t3 * t521;
-    let t523 = p.m7 * (t35 + t36 + p.o7x * t513);
-    let t524 = p.i7zz + t523;
-    let t525 = t8 * t508;
-    let t526 = p.o5y * p.m7 * t513;
-    let t527 = t9 * t524 + t525 + t526;
-    let t528 = t29 - p.c7z;
-    let t529 = p.i7yz + p.m7 * p.c7y * t528;
-    let t530 = p.i7xz + p.m7 * p.c7x * t528;
-    let t531 = t10 * t529 + t11 * t530;
-    let t532 = t7 * t531;
-    let t533 = t6 * t527 + t532;
-    let t534 = t5 * t533;
-    let t535 = t4 * t511;
-    let t536 = p.o4x * p.m7 * t8 * t48;
-    let t537 = t274 + 2.0 * t289 + 2.0 * t296 + 2.0 * t297 + 2.0 * t299;
-    let t538 = t55 + t94 + t155 + 2.0 * t168;
-    let t539 = t109 + t480;
-    let t540 = t172 + 2.0 * t177 + 2.0 * t6 * t539;
-    let t541 = t8 * t382 + p.m5 * p.c5x * (-p.o5x - t16);
-    let t542 = p.i3xx - p.i3yy + p.i4xx - p.i4zz + p.i5xx - p.i5yy + p.i6xx - p.i6zz
-        + p.i7xx - p.i7yy + p.m3 * (t13 - t14) + 2.0 * t216 + t5 * t537 + 2.0 * t7 * t538
-        + t9 * t540 + 2.0 * t6 * t541 + 2.0 * p.o4x * t4 * t301
-        + p.m7 * (t35 - t36 - t95 - t98 + t132) + p.m5 * (t24 - t25 - t95 - t98)
-        + p.m6 * (t42 - t31 - t95 - t98) + p.m4 * (t83 - t22 - t98);
-    let t543 = t2 * t370;
-    let t544 = p.o3y * t5 * t54;
-    let t545 = t248 + t250;
-    let t546 = t2 * t411;
-    let t547 = t85 + t260;
-    let t548 = t4 * t451;
-    let t549 = t122 + t172 + 2.0 * t177;
-    let t550 = p.o3y * t6 * t71 + t548 + t5 * t549;
-    let t551 = t4 * t455;
-    let t552 = t334 - t246;
-    let t553 = p.m5 * (-t24 - t25) - p.i5zz - p.i6yy - p.i7zz + p.m6 * (-t31 - t42)
-        + t6 * t552 + p.o5x * t7 * t54
-        + p.m7 * (p.o7x * (2.0 * t34 - p.o7x - 2.0 * t33) - t35 - t36);
-    let t554 = t4 * t489;
-    let t555 = t221 + 2.0 * t222 + p.m7 * (t466 - t465);
-    let t556 = t45 - p.i6xz - p.i7xy + t77 + t11 * t555 + p.o5x * t7 * t270;
-    let t557 = p.o5x * t7 * t61;
-    let t558 = t49 - p.i6yz + t162 + t164 + t557;
-    let t559 = t9 * t556 + t8 * t558;
-    let t560 = t376 + t377;
-    let t561 = t4 * t533;
-    let t562 = p.o5x * p.m7 * t66;
-    let t563 = p.i7zz + t523 + p.o5x * p.m7 * t7 * t66;
-    let t564 = t9 * t496;
-    let t565 = p.o5x * p.m7 * t513;
-    let t566 = p.o5x * p.m7 * t6 * t513;
-    let t567 = t8 * t563 + t564 + t566;
-    let t568 = p.o3y * p.m7 * t6 * t123;
-    let t569 = p.o3y * p.m7 * t8 * t48;
-    let t570 = p.o3y * p.m7 * t7 * t8 * t48;
-    let t571 = t0 * (t1 * t312 + 2.0 * t0 * t350);
-    let t572 = t1 * (t0 * t312 - 2.0 * t1 * t350);
-    let t573 = t1 * (t2 * t266 + t3 * (t357 - 2.0 * t3 * t265))
-        + 2.0 * t0 * (t2 * t348 - t3 * t331);
-    let t574 = t4 * t213;
-    let t575 = t373 - 2.0 * t314;
-    let t576 = t5 * t575;
-    let t577 = p.o4x * t5 * t6 * t9 * t71;
-    let t578 = p.o4x * p.m5 * p.c5x * t5;
-    let t579 = t574 + t576 - 2.0 * t577 - 2.0 * p.o4x * t5 * t7 * t79
-        + 2.0 * t6 * (-p.o4x * t5 * t8 * t90 - t578) - 2.0 * p.o4x * t5 * t238;
-    let t580 = t338 - t425;
-    let t581 = t343 - t117;
-    let t582 = t6 * t581;
-    let t583 = t5 * (t313 - 2.0 * t374);
-    let t584 = p.o4x * t5 * t7 * t54;
-    let t585 = 2.0 * t208 - t274;
-    let t586 = t9 * (-t442 - p.o3y * t5 * t6 * t61);
-    let t587 = t5 * t325;
-    let t588 = t107 - t260;
-    let t589 = t369 - t121 + t7 * (t358 - t250) + t6 * t588;
-    let t590 = t1
-        * (t1
-            * (t3 * (t3 * t579 + 2.0 * t2 * (t104 - t430 + t7 * t580 + t582))
-                + 2.0 * t4 * t303 + 2.0 * t583 - 2.0 * t584 - 2.0 * t5 * t9 * t305
-                - 2.0 * t5 * t311)
-            + 2.0 * t0 * (t2 * (t4 * t320 + t5 * t585 + t586 - t587) + t3 * t589));
-    let t591 = t5 * t353;
-    let t592 = p.o5x * p.m5 * p.c5x * t7;
-    let t593 = t242 - 2.0 * t333;
-    let t594 = t7 * t593;
-    let t595 = p.o5x * p.m7 * p.c7y * t7 * t8 * t11;
-    let t596 = p.o5x * t7 * t8 * t182;
-    let t597 = 2.0 * t592 + t6 * t169 + t594 - 2.0 * p.o5x * t7 * t9 * t61 - 2.0 * t595
-        - 2.0 * t596;
-    let t598 = t6 * t160;
-    let t599 = t598 - t7 * t190;
-    let t600 = t7 * t197;
-    let t601 = t6 * t203;
-    let t602 = t9 * t599 - t600 + t601;
-    let t603 = t5 * t597 + 2.0 * t4 * t602;
-    let t604 = t5 * t603;
-    let t605 = t7 * t9 * t231;
-    let t606 = t7 * (t332 - 2.0 * t243);
-    let t607 = t604 - 2.0 * t605 + 2.0 * t6 * t229 + 2.0 * t606 - 2.0 * t7 * t236;
-    let t608 = 2.0 * t228 - t155;
-    let t609 = t6 * t267;
-    let t610 = 2.0 * t595 - 2.0 * t592 + t606 + t609 - 2.0 * p.o5x * t7 * t9 * t71
-        - 2.0 * p.o5x * t7 * t8 * t270;
-    let t611 = t5 * t610;
-    let t612 = t6 * t224;
-    let t613 = t612 - t7 * t277;
-    let t614 = t7 * t283;
-    let t615 = t6 * t258;
-    let t616 = t9 * t613 - t614 + t615;
-    let t617 = t4 * t616;
-    let t618 = p.o4x * t6 * t79;
-    let t619 = t4 * t610 + 2.0 * t5 * t602 - t7 * t254 + t618;
-    let t620 = t9 * (t612 - t7 * t321);
-    let t621 = p.o3y * p.m5 * p.c5x * t7;
-    let t622 = t4 * (t408 - p.o3y * t7 * t8 * t64 + t621);
-    let t623 = 2.0 * t168 - t220;
-    let t624 = t6 * t342 + t5 * t7 * t623 - t7 * t344;
-    let t625 = t1
-        * (t1
-            * (2.0 * t592 + t594 - 2.0 * t595 - 2.0 * t596
-                + t3 * (t3 * t607 + 2.0 * t2 * (t6 * t255 + t4 * t7 * t608 - t7 * t261))
-                + 2.0 * t5 * (t408 + t611 + 2.0 * t617 - t7 * t293) + t6 * t304
-                + 2.0 * t9 * (-t557 - p.o4x * t4 * t7 * t61)
-                + 2.0 * t4 * (p.o4x * p.m5 * p.c5x * t7 - p.o4x * t7 * t8 * t64))
-            + 2.0 * t0 * (t2 * (t615 - t614 + t5 * t619 + t620 + t622) + t3 * t624));
-    let t626 = t7 * t351;
-    let t627 = t4 * (t618 - t626);
-    let t628 = t7 * t354;
-    let t629 = t8 * t144;
-    let t630 = t188 - 2.0 * t276;
-    let t631 = t9 * t630;
-    let t632 = t629 + t631;
-    let t633 = t257 - t365;
-    let t634 = t6 * t633;
-    let t635 = t7 * t632 + 2.0 * t634;
-    let t636 = t7 * t635;
-    let t637 = t275 - 2.0 * t189;
-    let t638 = t9 * t637;
-    let t639 = p.o5x * p.m7 * p.c7y * t6 * t9 * t11;
-    let t640 = t9 * t184;
-    let t641 = t636 + 2.0 * t8 * t179 + 2.0 * t638 - 2.0 * t639 - 2.0 * t640;
-    let t642 = 2.0 * t177 - t134;
-    let t643 = t6 * t9 * t642;
-    let t644 = p.o5y * t6 * t9 * t64;
-    let t645 = t7 * t9 * t201;
-    let t646 = t8 * t193 - t245 + t643 - t644 - t645;
-    let t647 = 2.0 * t361 - 2.0 * t252 + t5 * t641 + 2.0 * t4 * t646;
-    let t648 = t5 * t647;
-    let t649 = t8 * t232;
-    let t650 = t638 + t8 * t214;
-    let t651 = t202 - t256;
-    let t652 = t6 * t651;
-    let t653 = t7 * (t7 * t650 + 2.0 * t652);
-    let t654 = t631 + t648 + t649 + 2.0 * t653 - 2.0 * t6 * t9 * t235;
-    let t655 = t7 * t651;
-    let t656 = p.o5x * t9 * t90;
-    let t657 = t205 + t6 * t632 + 2.0 * t655 - t656;
-    let t658 = t4 * t657;
-    let t659 = t9 * t642;
-    let t660 = t8 * t190 - p.o5y * t9 * t64 + t659;
-    let t661 = t5 * t660;
-    let t662 = t225 - t166;
-    let t663 = t5 * t6 * t662;
-    let t664 = t4 * t633;
-    let t665 = 2.0 * t631 + 2.0 * t639 + t653 + 2.0 * t8 * t268 - 2.0 * t9 * t272;
-    let t666 = t5 * t665;
-    let t667 = 2.0 * t143 - t172;
-    let t668 = t6 * t9 * t667;
-    let t669 = p.o5y * t6 * t9 * t90;
-    let t670 = t7 * t9 * t165;
-    let t671 = t8 * t280 - t335 + t668 - t669 - t670;
-    let t672 = t4 * t671;
-    let t673 = t6 * (t318 - t376);
-    let t674 = t6 * (t210 - t296);
-    let t675 = t339 - t291 + t4 * t665 + 2.0 * t5 * t646 + t674;
-    let t676 = t8 * t322;
-    let t677 = t4 * t9 * t324;
-    let t678 = t286 + t6 * t650 + 2.0 * t7 * t633 - p.o5x * t9 * t64;
-    let t679 = t7 * (t377 - t317 + t5 * t678 + t4 * t660) + t4 * t6 * t662 + t5 * t651;
-    let t680 = t1
-        * (t1
-            * (t636 + 2.0 * t638 - 2.0 * t639 - 2.0 * t640
-                + t3
-                    * (t3 * t654
-                        + 2.0 * t2 * (t7 * (t210 - t296 + t658 + t661) + t663 + t664))
-                + 2.0 * t5 * (t251 - t362 + t666 + 2.0 * t672 + t673) + 2.0 * t8 * t306
-                - 2.0 * t4 * t9 * t307)
-            + 2.0 * t0
-                * (t2 * (t668 - t335 - t669 - t670 + t5 * t675 + t676 - t677)
-                    + t3 * t679));
-    let t681 = p.o4x * t6 * t9 * t90;
-    let t682 = p.o4x * t4 * t6 * t9 * t90;
-    let t683 = p.o5x * t6 * t9 * t90;
-    let t684 = t10 * t130;
-    let t685 = t11 * (t221 - 2.0 * t157);
-    let t686 = p.o7x * p.m7 * p.c7x * t11;
-    let t687 = t684 + t685 + 2.0 * t686;
-    let t688 = t9 * t687;
-    let t689 = t162 - t200;
-    let t690 = t8 * t689;
-    let t691 = t688 + 2.0 * t690;
-    let t692 = t9 * t691;
-    let t693 = t10 * t149;
-    let t694 = t11 * (t156 - 2.0 * t222);
-    let t695 = t692 - 2.0 * t686 + 2.0 * t693 + 2.0 * t694;
-    let t696 = t7 * t695;
-    let t697 = t11 * (2.0 * t128 - t146);
-    let t698 = t37 + t10 * t159 + t697;
-    let t699 = t173 - t140;
-    let t700 = t8 * t698 + t9 * t699;
-    let t701 = t6 * t700;
-    let t702 = t10 * t170;
-    let t703 = t694 - 2.0 * t686 + t702;
-    let t704 = t9 * t703;
-    let t705 = t199 - t164;
-    let t706 = t8 * t705;
-    let t707 = p.o5y * p.m7 * t48;
-    let t708 = t10 * t180;
-    let t709 = p.o5x * p.m7 * p.c7x * t6 * t8 * t11;
-    let t710 = t685 + 2.0 * t686 + t7 * (2.0 * t510 + t696 + 2.0 * t701)
-        + 2.0 * t9 * (t704 + 2.0 * t706 + t707) + t708 + 2.0 * t709;
-    let t711 = t9 * t705;
-    let t712 = t8 * t687 + 2.0 * t711;
-    let t713 = t6 * t712;
-    let t714 = t7 * t698;
-    let t715 = p.o5y * p.m7 * t8 * t66;
-    let t716 = t162 - t200 + t715;
-    let t717 = t6 * t716;
-    let t718 = t137 - t175;
-    let t719 = t8 * t718;
-    let t720 = t7 * (t498 + t719);
-    let t721 = t9 * (t562 + t713 + t714) + t717 + t720;
-    let t722 = p.o4x * p.m7 * t9 * t66;
-    let t723 = t5 * t710 + 2.0 * t4 * t721 + 2.0 * t722;
-    let t724 = t5 * t723;
-    let t725 = p.o4x * p.m7 * t4 * t513;
-    let t726 = t704 + 2.0 * t706;
-    let t727 = t9 * t726;
-    let t728 = t10 * t215;
-    let t729 = 2.0 * t685 + 2.0 * t686 + t727 + 2.0 * t728;
-    let t730 = t7 * t729;
-    let t731 = t11 * (2.0 * t148 - t125);
-    let t732 = t10 * t223 - t37 + t731;
-    let t733 = t8 * t732;
-    let t734 = t9 * t718;
-    let t735 = t733 + t734;
-    let t736 = t6 * t735;
-    let t737 = p.o4x * p.m7 * t4 * t48;
-    let t738 = t692 - 2.0 * t686 + 2.0 * t693 + 2.0 * t694 + t724
-        + 2.0 * t7 * (t565 + t725 + t730 + 2.0 * t736) + 2.0 * t6 * t8 * (t506 + t737);
-    let t739 = t7 * t735;
-    let t740 = p.o5x * p.m7 * t8 * t48;
-    let t741 = t6 * t695 + 2.0 * t739 + t740;
-    let t742 = t4 * t741;
-    let t743 = t9 * t712;
-    let t744 = t162 - t200 + t715 + t743;
-    let t745 = t5 * t744;
-    let t746 = p.o5x * p.m7 * t4 * t123;
-    let t747 = t9 * t732;
-    let t748 = t8 * t699;
-    let t749 = t526 + t747 + t748;
-    let t750 = t5 * t749;
-    let t751 = p.o4x * p.m7 * t123 + t746 + t750;
-    let t752 = t4 * t700;
-    let t753 = t7 * (2.0 * t565 + t730 + 2.0 * t736);
-    let t754 = p.o5y * p.m7 * t66;
-    let t755 = t694 - 2.0 * t686 - 2.0 * t709 + t753
-        + 2.0 * t9 * (t688 + 2.0 * t690 + t754) + t10 * t269;
-    let t756 = t5 * t755;
-    let t757 = t9 * t689;
-    let t758 = t8 * t703 + 2.0 * t757;
-    let t759 = t6 * t758;
-    let t760 = t7 * t732;
-    let t761 = p.o5y * p.m7 * t8 * t48;
-    let t762 = t6 * (t199 - t164 + t761);
-    let t763 = t7 * (t526 + t748);
-    let t764 = t9 * (t506 + t759 + t760) + t762 + t763;
-    let t765 = t4 * t764;
-    let t766 = p.o3y * p.m7 * t6 * t8 * t66;
-    let t767 = p.o3y * p.m7 * t7 * t123;
-    let t768 = p.o4x * p.m7 * t9 * t48;
-    let t769 = p.o4x * p.m7 * t4 * t123;
-    let t770 = p.o4x * p.m7 * t6 * t8 * t66;
-    let t771 = p.o4x * p.m7 * t6 * t8 * t48;
-    let t772 = p.o4x * p.m7 * t7 * t513;
-    let t773 = p.o3y * p.m7 * t9 * t48;
-    let t774 = t4 * t755 + 2.0 * t5 * t721 + t771 + t772 + t773;
-    let t775 = t9 * (t506 + t737 + t759 + t760);
-    let t776 = t4 * (t766 + t767);
-    let t777 = t6 * t729 + 2.0 * t7 * t700 + p.o5x * p.m7 * t8 * t66;
-    let t778 = p.o3y * p.m7 * t123 + p.o5x * p.m7 * t5 * t513 + t4 * t749;
-    let t779 = t7 * (t569 + t5 * t777 + t4 * t744) + t6 * t778 + t5 * t735;
-    let t780 = t1
-        * (t1
-            * (t685 + 2.0 * t686 + t708 + 2.0 * t709
-                + t3
-                    * (t3 * t738
-                        + 2.0 * t2 * (t7 * (t536 + t742 + t745) + t6 * t751 + t752))
-                + 2.0 * t5 * (t756 + 2.0 * t765 + t766 + t767 + t768)
-                + t7 * (2.0 * t510 + t696 + 2.0 * t701 + 2.0 * t769)
-                + 2.0 * t9 * (t704 + 2.0 * t706 + t707 + p.o3y * p.m7 * t4 * t66)
-                + 2.0 * p.o4x * p.m7 * t4 * t6 * t8 * t66)
-            + 2.0 * t0 * (t2 * (t762 + t763 + t5 * t774 + t775 + t776) + t3 * t779));
-    let t781 = t4 * (t771 + t772);
-    let t782 = p.o5x * p.m7 * t6 * t8 * t48;
-    let t783 = p.o5x * p.m7 * t7 * t513;
-    let t784 = p.o7x * p.m7 * (-2.0 * t46 - 2.0 * t47);
-    let t785 = t2 * (t1 * t372 + t0 * t387);
-    let t786 = t1 * t3 * (2.0 * t543 - t241);
-    let t787 = t7 * (-t0 * t3 * t9 * t391 - t0 * t3 * t400);
-    let t788 = t0 * t3 * t6 * t344;
-    let t789 = t0 * t3 * t347;
-    let t790 = t426 - t337;
-    let t791 = t6 * (t428 - t100);
-    let t792 = t118 - t346 + t7 * t790 + t791;
-    let t793 = p.o4x * t5 * t64;
-    let t794 = t4 * t379 + t5 * (2.0 * t289 - t187)
-        + t9 * (-p.o3y * t5 * t6 * t71 - t793) - t5 * t386;
-    let t795 = t3 * (t1 * (t2 * t579 + 2.0 * t3 * t792) + t0 * t794);
-    let t796 = t7
-        * (t9 * (t0 * t2 * (t4 * t389 - t393) + t1 * (t390 - t5 * t392))
-            + t0 * t2 * (t4 * t397 - t403) + t1 * (t398 - t5 * t402));
-    let t797 = t6 * (t0 * t2 * t588 + t1 * t581);
-    let t798 = t0 * t2 * (t369 - t121);
-    let t799 = t1 * (t104 - t430);
-    let t800 = t6 * t364 + t4 * t7 * t623 - t7 * t368;
-    let t801 = p.o3y * t6 * t79;
-    let t802 = t601 - t600
-        + t5 * (t4 * t597 + 2.0 * t5 * t616 - t7 * t363 + p.o4x * t6 * t54)
-        + t9 * (t598 - t7 * t380) + t4 * (t801 - t621 - p.o3y * t7 * t8 * t90);
-    let t803 = t3 * (t1 * (t2 * t607 + 2.0 * t3 * t800) + t0 * t802);
-    let t804 = t6 * (t9 * t395 + t0 * t2 * t400 + t1 * t404);
-    let t805 = t6 * t8 * t160;
-    let t806 = t7
-        * (t9
-            * (t0 * t2 * t5 * (2.0 * t6 * t165 - t7 * t214)
-                + t1 * t4 * (2.0 * t6 * t201 - t7 * t144))
-            + t0 * t2 * t5 * (2.0 * t805 - t7 * t218 + 2.0 * t6 * t51)
-            + t1 * t4 * (2.0 * t6 * t8 * t224 - t7 * t153 + 2.0 * t6 * t78));
-    let t807 = t7 * (t0 * t2 * t344 + t1 * t261);
-    let t808 = t4 * t678;
-    let t809 = t8 * t277 - p.o5y * t9 * t90 + t9 * t667;
-    let t810 = t5 * t809;
-    let t811 = t161 - t226;
-    let t812 = t5 * t6 * t811;
-    let t813 = t4 * t651;
-    let t814 = t7 * (t297 - t209 + t808 + t810) + t812 + t813;
-    let t815 = t6 * (t297 - t209);
-    let t816 = t643 - t245 - t644 - t645
-        + t5 * (t290 - t340 + t4 * t641 + 2.0 * t5 * t671 + t815) + t8 * t383
-        - t4 * t9 * t384;
-    let t817 = t3 * (t1 * (t2 * t654 + 2.0 * t3 * t814) + t0 * t816);
-    let t818 = t7
-        * (t8 * t395
-            + t9
-                * (t0 * t2 * (t5 * t6 * t637 + t4 * t642)
-                    + t1 * (t4 * t6 * t630 + t5 * t642))
-            + t0 * t2 * (-t317 - t5 * t9 * t396 - p.o5y * t4 * t9 * t64)
-            + t1 * (-t296 - t4 * t9 * t401 - p.o5y * t5 * t9 * t64));
-    let t819 = t6 * (t0 * t2 * t4 * t662 + t1 * t5 * t662);
-    let t820 = t0 * t2 * t5 * t651;
-    let t821 = t1 * t4 * t633;
-    let t822 = t4 * t777;
-    let t823 = t199 - t164 + t761 + t9 * t758;
-    let t824 = t5 * t823;
-    let t825 = p.o5x * p.m7 * t4 * t513;
-    let t826 = t9 * t698;
-    let t827 = t498 + t719 + t826;
-    let t828 = t5 * t827;
-    let t829 = t4 * t735;
-    let t830 = t7 * (t822 + t824 + p.o4x * p.m7 * t8 * t66)
-        + t6 * (p.o4x * p.m7 * t513 + t825 + t828) + t829;
-    let t831 = p.o4x * p.m7 * t7 * t123;
-    let t832 = p.o3y * p.m7 * t9 * t66;
-    let t833 = p.o4x * p.m7 * t4 * t66;
-    let t834 = p.o3y * p.m7 * t6 * t8 * t48;
-    let t835 = p.o3y * p.m7 * t7 * t513;
-    let t836 = t717 + t720 + t5 * (t770 + t4 * t710 + 2.0 * t5 * t764 + t831 + t832)
-        + t9 * (t562 + t713 + t714 + t833) + t4 * (t834 + t835);
-    let t837 = t3 * (t1 * (t2 * t738 + 2.0 * t3 * t830) + t0 * t836);
-    let t838 = t7
-        * (t9
-            * (t0 * t2 * (t5 * (t6 * t726 + 2.0 * t7 * t699) + t4 * t712)
-                + t1 * (t4 * (t6 * t691 + 2.0 * t7 * t718) + t5 * t712))
-            + t0 * t2
-                * (t569
-                    + t5
-                        * (t6 * (2.0 * t685 + 2.0 * t686 + 2.0 * t728)
-                            + t8 * (t562 + 2.0 * t714)) + t4 * t716)
-            + t1
-                * (t536
-                    + t4
-                        * (t6 * (2.0 * t693 - 2.0 * t686 + 2.0 * t694)
-                            + t8 * (t506 + 2.0 * t760)) + t5 * t716));
-    let t839 = t6 * (t0 * t2 * t778 + t1 * t751);
-    let t840 = t0 * t2 * t5 * t735;
-    let t841 = t1 * t4 * t700;
-    let t842 = t5 * (t0 * t406 - t1 * t213);
-    let t843 = t0 * (t2 * t330 + t3 * t409);
-    let t844 = t1
-        * (p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz + p.m3 * (t13 + t14) + t233
-            + 2.0 * t4 * t353 + 2.0 * t355 + 2.0 * t356
-            + p.m7 * (t35 + t36 + t95 + t98 + t106) + p.m5 * (t24 + t25 + t95 + t98)
-            + p.m6 * (t31 + t42 + t95 + t98) + p.m4 * (t22 + t83 + t98));
-    let t845 = t4 * (t1 * t406 + t0 * t213);
-    let t846 = t5 * (t1 * t2 * t585 + t0 * t575);
-    let t847 = t1 * (t2 * (t586 - t587) - t3 * t5 * t407);
-    let t848 = t0 * (-2.0 * t577 - 2.0 * t591);
-    let t849 = t5 * (t1 * (t2 * t619 + t3 * (t6 * t336 - t356 + t7 * t623)) + t0 * t603);
-    let t850 = t1
-        * (t2 * (t615 - t614 + t620 + t622)
-            + t3 * (t415 - t295 + t4 * (t6 * t249 - t7 * t259)));
-    let t851 = t0 * (2.0 * t113 - 2.0 * t605 + 2.0 * t627 - 2.0 * t628);
-    let t852 = t5 * (t1 * (t2 * t675 + t3 * (t202 - t256 + t7 * t678)) + t0 * t647);
-    let t853 = t6 * t662;
-    let t854 = t377 - t317;
-    let t855 = t1
-        * (t2 * (t668 - t335 - t669 - t670 + t676 - t677)
-            + t3 * (t4 * (t7 * t660 + t853) + t7 * t854));
-    let t856 = t0 * (t631 + t649 - 2.0 * t682 - 2.0 * t683);
-    let t857 = t5
-        * (t1 * (t2 * t774 + t3 * (t566 + t733 + t734 + t7 * t777)) + t0 * t723);
-    let t858 = t1
-        * (t2 * (t762 + t763 + t775 + t776)
-            + t3 * (t568 + t570 + t4 * (t7 * t744 + t6 * t749)));
-    let t859 = t0 * (t692 + 2.0 * t781 + 2.0 * t782 + 2.0 * t783 + t784);
-    let t860 = t0 * (t7 * t413 + t422 + t2 * t424);
-    let t861 = t1 * (t118 + t7 * t427 + t6 * t429 + t430);
-    let t862 = t1 * (t2 * t421 + t7 * (t546 - t3 * t410) - t3 * t424);
-    let t863 = p.o3y * t4 * t79 - t447;
-    let t864 = t4 * t416 - t5 * t414;
-    let t865 = t263 - t116 + t7 * (t248 - t360) + t6 * (t85 - t367);
-    let t866 = -2.0 * t595 - t4 * t7 * t363 - t5 * t7 * t341 - 2.0 * t7 * t418;
-    let t867 = t1
-        * (t6 * t413 + t7 * (t2 * t4 * t623 + t3 * t593) + t3 * t866 - t2 * t7 * t423);
-    let t868 = t6 * t427;
-    let t869 = t5 * t7 * t608;
-    let t870 = t7 * t429;
-    let t871 = t0 * (t868 + t869 - t870);
-    let t872 = p.o5y * t8 * t182;
-    let t873 = p.o5y * t9 * t71;
-    let t874 = t4 * (t339 - t291 + t815) + t5 * (t251 - t362 + t6 * t854)
-        + 2.0 * p.m7 * p.c7y * t11 * (t29 - t28) + 2.0 * t6 * (t286 - p.o5x * t9 * t182)
-        + 2.0 * t872 - 2.0 * t873;
-    let t875 = t1
-        * (t7 * (t2 * (t808 + t810) + t3 * t635) + t3 * t874 + t2 * (t812 + t813));
-    let t876 = t7 * (t5 * t657 + t4 * t809);
-    let t877 = t4 * t6 * t811;
-    let t878 = t5 * t633;
-    let t879 = t0 * (t876 + t877 + t878);
-    let t880 = 2.0 * t510 + t696 + 2.0 * t701 + t769 + p.o3y * p.m7 * t5 * t513;
-    let t881 = p.o5y * p.m7 * p.c7x * t9 * t11;
-    let t882 = t685 + 2.0 * t686 + 2.0 * t709 + t4 * (t770 + t773) + t5 * (t768 + t834)
-        + t10 * t417 + 2.0 * t881;
-    let t883 = t1
-        * (t7 * (t2 * (t822 + t824) + t3 * t880) + t3 * t882
-            + t2 * (t829 + t6 * (t825 + t828)));
-    let t884 = t7 * (t5 * t741 + t4 * t823);
-    let t885 = t6 * (p.o5x * p.m7 * t5 * t123 + t4 * t827);
-    let t886 = t5 * t700;
-    let t887 = t0 * (t884 + t885 + t886);
-    let t888 = t0 * (t2 * t439 + t450);
-    let t889 = t1 * (t316 + t352 + t9 * t454 + t456 + t457);
-    let t890 = t1 * (t2 * t449 - t3 * t439);
-    let t891 = t234 - t478;
-    let t892 = t7 * (p.m5 * p.c5x * t17 + t9 * (t230 - t481) + t8 * t891)
-        + t6 * (t94 - t544);
-    let t893 = t1 * (t2 * (t457 + t9 * (t453 - t5 * t431) - t5 * t435) + t3 * t892);
-    let t894 = t9 * (t548 - t433);
-    let t895 = t0 * (t551 - t437 + t894);
-    let t896 = t113 - t628;
-    let t897 = t6 * t445 - t7 * t448;
-    let t898 = t601 - t600;
-    let t899 = t618 - t626 + t9 * (t5 * t599 - p.o4x * t7 * t71 - p.o5x * t4 * t7 * t71)
-        + t5 * t898 + t4 * t896;
-    let t900 = t853 + t7 * (t659 - t474 + t8 * t440);
-    let t901 = t1
-        * (t2
-            * (t8 * t434 + t9 * (t4 * t6 * t667 + t5 * t630) + t4 * (-t669 - t670)
-                - p.o5x * t5 * t6 * t9 * t90 - p.o3y * t6 * t9 * t64) + t3 * t900);
-    let t902 = t8 * t454;
-    let t903 = t9 * (t5 * t6 * t642 + t4 * t630);
-    let t904 = -t644 - t645;
-    let t905 = t5 * t904;
-    let t906 = p.o5x * t4 * t6 * t9 * t90;
-    let t907 = t0 * (t902 - t681 + t903 + t905 - t906);
-    let t908 = t782 + t783 + t784;
-    let t909 = t754 + p.o3y * p.m7 * t4 * t48 + p.o4x * p.m7 * t5 * t48;
-    let t910 = t7 * (t162 - t200 + t743 + t8 * t909)
-        + t6
-            * (t526 + t747 + t748 + p.o3y * p.m7 * t4 * t123 + p.o4x * p.m7 * t5 * t123);
-    let t911 = t1
-        * (t2
-            * (t766 + t767 + t9 * (t4 * (t759 + t760) + t5 * t691) + t4 * (t762 + t763)
-                + t5 * t908) + t3 * t910);
-    let t912 = t713 + t714;
-    let t913 = t9 * (t5 * t912 + t4 * t691);
-    let t914 = t717 + t720;
-    let t915 = t5 * t914;
-    let t916 = t4 * t908;
-    let t917 = t0 * (t771 + t772 + t913 + t915 + t916);
-    let t918 = t0 * (t2 * t473 + t484);
-    let t919 = t1 * (t490 + t491 + t7 * t492);
-    let t920 = t1 * (t2 * t483 - t3 * t473);
-    let t921 = t6 * (t9 * t891 + t8 * (t480 - p.o3y * t5 * t61)) + t8 * (t441 - t793)
-        + t9 * (t108 - t475);
-    let t922 = t1 * (t2 * (t491 - t5 * t464) + t3 * t921);
-    let t923 = t0 * (t554 - t471);
-    let t924 = p.o5x * p.m7 * p.c7y * t6 * t11;
-    let t925 = t9 * (t183 + t924) + p.o5x * t6 * t8 * t71;
-    let t926 = t805 - t7 * t477 + t6 * t9 * t165;
-    let t927 = t1
-        * (t2 * (t4 * (t6 * t461 - t7 * t462) + t5 * t925 + t6 * t472) + t3 * t926);
-    let t928 = t6 * t486 - t7 * t488;
-    let t929 = t5 * t928;
-    let t930 = t4 * t925;
-    let t931 = t6 * t492;
-    let t932 = t0 * (t929 + t930 + t931);
-    let t933 = p.o5y * p.m7 * p.c7y * t8 * t11;
-    let t934 = t8 * t468 - t9 * t469;
-    let t935 = t6 * (t444 - t9 * t476) - t9 * t479 + t8 * t482;
-    let t936 = p.o5y * t8 * t270;
-    let t937 = p.o5y * t9 * t61;
-    let t938 = t936 - t933 - t937;
-    let t939 = t634 + t7 * t938;
-    let t940 = t5 * t939 + t4 * t934 + t7 * (t361 - t252);
-    let t941 = p.o5x * p.m7 * p.c7x * t7 * t11;
-    let t942 = t719 + t9 * (t37 + t697 + t10 * t467 + t941);
-    let t943 = p.o3y * p.m7 * t7 * t9 * t48;
-    let t944 = t6 * (t684 + t685 + 2.0 * t686 + t9 * t909)
-        + t8 * (t562 + t714 + t833 + p.o3y * p.m7 * t5 * t48) + t7 * t9 * t699;
-    let t945 = t1
-        * (t2
-            * (t4 * (t736 + t7 * (t685 + 2.0 * t686 + t881 + t10 * t458)) + t5 * t942
-                + t943) + t3 * t944);
-    let t946 = t694 - 2.0 * t686 - t881 + t10 * t485;
-    let t947 = t701 + t7 * t946;
-    let t948 = t5 * t947;
-    let t949 = t4 * t942;
-    let t950 = p.o4x * p.m7 * t7 * t9 * t66;
-    let t951 = t0 * (t948 + t949 + t950);
-    let t952 = t0 * (t2 * t514 + t522);
-    let t953 = t1
-        * (t534 + t535 + p.o4x * p.m7 * t6 * t123 + p.o4x * p.m7 * t7 * t8 * t48);
-    let t954 = t1 * (t2 * t521 - t3 * t514);
-    let t955 = t7 * (p.m7 * p.c7x * t10 * (t15 - t16) + p.m7 * p.c7y * t11 * t17)
-        + t6 * t8 * (p.m7 * p.c7y * t10 * t17 + p.m7 * p.c7x * t11 * t17)
-        + t9 * (p.m7 * p.c7y * t10 * t20 + p.m7 * p.c7x * t11 * t20);
-    let t956 = t1 * (t2 * (t535 - t5 * t505) + t3 * t955);
-    let t957 = t0 * (t561 - t512);
-    let t958 = p.o5x * p.m7 * t7 * t123;
-    let t959 = t782 - t958;
-    let t960 = t6 * t517 - t7 * t519;
-    let t961 = t1
-        * (t2 * (t766 - t835 + t4 * (t6 * t504 - t7 * t499) + t5 * t959) + t3 * t960);
-    let t962 = t6 * t531 - t7 * t527;
-    let t963 = t5 * t962;
-    let t964 = t4 * t959;
-    let t965 = t0 * (t771 - t831 + t963 + t964);
-    let t966 = t8 * t494 - t564;
-    let t967 = p.o5y * p.m7 * p.c7y * t9 * t10;
-    let t968 = t525 - t9 * t507;
-    let t969 = p.o3y * p.m7 * t7 * t9 * t66;
-    let t970 = t7
-        * (t10 * (p.o7x * p.m7 * p.c7x * t8 - t9 * t163)
-            + t11 * (-t9 * t174 - p.o7x * p.m7 * p.c7y * t8) + t8 * t39) - t6 * t9 * t518
-        + t8 * t520;
-    let t971 = t1
-        * (t2 * (t4 * (t6 * t966 + t7 * (t881 + t967)) + t5 * t968 - t969) + t3 * t970);
-    let t972 = -t881 - t967;
-    let t973 = t6 * (t8 * t524 - t509) + t7 * t972;
-    let t974 = t5 * t973;
-    let t975 = t4 * t968;
-    let t976 = p.o4x * p.m7 * t7 * t9 * t48;
-    let t977 = t0 * (t974 + t975 - t976);
-    let t978 = t690 + t754 + p.o7x * p.m7 * t9 * t66;
-    let t979 = t711 + t8 * (t958 + p.o7x * p.m7 * t66) + p.o5x * p.m7 * t6 * t66;
-    let t980 = t7 * (t10 * t516 - t11 * t515)
-        + t6
-            * (t137 - t175
-                + t8 * (p.m7 * p.c7x * t10 * t114 - p.m7 * p.c7y * t11 * t114))
-        + t9 * (p.m7 * p.c7x * t10 * t120 - p.m7 * p.c7y * t11 * t120);
-    let t981 = t10 * t530 - t11 * t529;
-    let t982 = t6 * (t706 + t707 + p.o7x * p.m7 * t9 * t48) + t7 * t981;
-    let t983 = p.o4x * p.m7 * t6 * t66 + t5 * t982 + t4 * t979
-        + p.o4x * p.m7 * t7 * t8 * t123;
-    let t984 = t2 * (t3 * t542 + 2.0 * t543);
-    let t985 = t3 * (t2 * t542 - 2.0 * t371);
-    let t986 = t3
-        * (t3
-            * (t583 - 2.0 * t584 + t4 * t537 - 2.0 * p.o4x * t5 * t6 * t9 * t61
-                + 2.0 * t6 * (t578 - p.o4x * t5 * t8 * t64) - 2.0 * p.o4x * t5 * t301)
-            + 2.0 * t2 * t792);
-    let t987 = t7 * (2.0 * t446 - 2.0 * p.o4x * t5 * t79);
-    let t988 = t5 * (t239 + t308 + t315 + t376 + t377);
-    let t989 = t4 * (t209 + t210 + t212 + t294 + t302);
-    let t990 = t3
-        * (t3
-            * (2.0 * t594 + t5 * (t611 + 2.0 * t617) + 2.0 * t6 * t538
-                - 2.0 * t7 * t9 * t539 - 2.0 * t7 * t541) + 2.0 * t2 * t800);
-    let t991 = t6 * (2.0 * t80 + 2.0 * t81 + t220 + 2.0 * t228 + 2.0 * t544);
-    let t992 = t4 * t7 * t254;
-    let t993 = t5 * t7 * t293;
-    let t994 = t7 * (t245 + t246 + p.o5x * t8 * t270);
-    let t995 = t3
-        * (t3
-            * (2.0 * t636 + t638 + t5 * (2.0 * t251 - 2.0 * t362 + t666 + 2.0 * t672)
-                + t8 * t540 - 2.0 * t6 * t9 * t382) + 2.0 * t2 * t814);
-    let t996 = t4 * (t290 - t340 + t674);
-    let t997 = t5 * (t361 - t252 + t673);
-    let t998 = p.m7 * p.c7y * t11 * (t28 - t29);
-    let t999 = t6 * (t205 - p.o5x * t9 * t270);
-    let t1000 = t3
-        * (t3
-            * (2.0 * t685 + 2.0 * t686 + t727 + 2.0 * t728
-                + t5 * (t756 + 2.0 * t765 + 2.0 * t768)
-                + 2.0 * t7 * (t510 + t696 + 2.0 * t701 + t769)
-                + 2.0 * t6 * t8 * (t562 + t833)) + 2.0 * t2 * t830);
-    let t1001 = t7
-        * (2.0 * t565 + 2.0 * t725 + t730 + 2.0 * t736 + 2.0 * p.o3y * p.m7 * t5 * t123);
-    let t1002 = t4 * (t771 + t832);
-    let t1003 = t5 * (t722 + t766);
-    let t1004 = t10 * (t146 + 2.0 * t148 + 2.0 * p.m7 * p.c7y * (-p.o7x - t26 - t27));
-    let t1005 = t3 * t794;
-    let t1006 = t2 * t589;
-    let t1007 = t3 * t802;
-    let t1008 = t2 * t624;
-    let t1009 = t3 * t816;
-    let t1010 = t2 * t679;
-    let t1011 = t3 * t836;
-    let t1012 = t2 * t779;
-    let t1013 = t7 * (t2 * t545 - t412);
-    let t1014 = t2 * (t121 + t263 + t6 * t547);
-    let t1015 = t6 * (t3 * t545 + t546);
-    let t1016 = t7 * (t3 * t4 * t608 + t2 * t593);
-    let t1017 = t2 * t866;
-    let t1018 = t3 * t7 * t547;
-    let t1019 = t7 * (t3 * (t658 + t661) + t2 * t635);
-    let t1020 = t2 * t874;
-    let t1021 = t3 * (t663 + t664);
-    let t1022 = t7 * (t3 * (t742 + t745) + t2 * t880);
-    let t1023 = t2 * t882;
-    let t1024 = t3 * (t752 + t6 * (t746 + t750));
-    let t1025 = t2 * (t385 + t9 * t550 + t551 + t5 * t553 + t6 * t399);
-    let t1026 = t3 * (t9 * (t4 * t549 - t452) - t456 + t4 * t553);
-    let t1027 = t2 * t892;
-    let t1028 = t3
-        * (t8 * t550 + t9 * (t4 * t6 * t642 + t5 * t637) + t4 * t904
-            - p.o5x * t5 * t6 * t9 * t64 - p.o3y * t6 * t9 * t90);
-    let t1029 = t2 * t900;
-    let t1030 = p.o5x * p.m7 * t6 * t8 * t66;
-    let t1031 = t3
-        * (t834 + t835 + t9 * (t4 * t912 + t5 * t726) + t4 * t914
-            + t5 * (t958 + t1030 + p.o7x * p.m7 * (2.0 * t46 + 2.0 * t47)));
-    let t1032 = t2 * t910;
-    let t1033 = t2 * (t554 + t5 * t559 + t7 * t560);
-    let t1034 = t2 * t921;
-    let t1035 = t3 * (t4 * t559 - t490);
-    let t1036 = t2 * t926;
-    let t1037 = t3
-        * (t4 * t928 + t5 * (t9 * (t271 - t924) + p.o5x * t6 * t8 * t61) + t6 * t560);
-    let t1038 = t2 * t944;
-    let t1039 = t3
-        * (t969 + t4 * t947 + t5 * (t748 + t9 * (t731 - t37 - t941 + t10 * t555)));
-    let t1040 = t2 * (t561 + t5 * t567 + t568 + t570);
-    let t1041 = t3 * (t4 * t567 - t534);
-    let t1042 = t2 * t955;
-    let t1043 = t3 * (t834 - t767 + t4 * t962 + t5 * (t1030 - t783));
-    let t1044 = t2 * t960;
-    let t1045 = t3 * (t4 * t973 - t943 + t5 * (t497 - t9 * t563));
-    let t1046 = t2 * t970;
-    let t1047 = t7 * t809;
-    let t1048 = t6 * t811;
-    let t1049 = t7 * t823;
-    let t1050 = t6 * t827;
-    let t1051 = t6 * t946;
-    let t1052 = t7 * t966;
-    let t1053 = t6 * t972;
-    let t1054 = 0.5 * t571 + 0.5 * t572;
-    let t1055 = 0.5 * t574 + 0.5 * t576 - t577 + 0.5 * t590 - t591;
-    let t1056 = t113 + 0.5 * t604 - t605 + 0.5 * t625 + t627 - t628;
-    let t1057 = 0.5 * t631 + 0.5 * t648 + 0.5 * t649 + 0.5 * t680 - t682 - t683;
-    let t1058 = 0.5 * t692 + 0.5 * t724 + 0.5 * t780 + t781 + t782 + t783 + 0.5 * t784;
-    let t1059 = 0.5 * t785 + 0.5 * t786 + 0.5 * t787 - 0.5 * t788 - 0.5 * t789
-        + 0.5 * t842 + 0.5 * t843 - 0.5 * t844;
-    let t1060 = 0.5 * t795 + 0.5 * t796 + 0.5 * t797 + 0.5 * t798 + 0.5 * t799
-        + 0.5 * t860 - 0.5 * t861;
-    let t1061 = 0.5 * t803 + 0.5 * t804 + 0.5 * t806 - 0.5 * t807 + 0.5 * t888
-        - 0.5 * t889;
-    let t1062 = 0.5 * t817 + 0.5 * t818 + 0.5 * t819 + 0.5 * t820 + 0.5 * t821
-        + 0.5 * t918 - 0.5 * t919;
-    let t1063 = 0.5 * t837 + 0.5 * t838 + 0.5 * t839 + 0.5 * t840 + 0.5 * t841
-        + 0.5 * t952 - 0.5 * t953;
-    let t1064 = dq1 * t1 * t573;
-    let t1065 = 0.5 * t845 + 0.5 * t846 + 0.5 * t847 + 0.5 * t848 + 0.5 * t862;
-    let t1066 = 0.5 * t849 + 0.5 * t850 + 0.5 * t851 + 0.5 * t890;
-    let t1067 = 0.5 * t852 + 0.5 * t855 + 0.5 * t856 + 0.5 * t920;
-    let t1068 = 0.5 * t857 + 0.5 * t858 + 0.5 * t859 + 0.5 * t954;
-    let t1069 = 0.5 * t867 + 0.5 * t871 + 0.5 * t893 + 0.5 * t895;
-    let t1070 = 0.5 * t875 + 0.5 * t879 + 0.5 * t922 + 0.5 * t923;
-    let t1071 = 0.5 * t883 + 0.5 * t887 + 0.5 * t956 + 0.5 * t957;
-    let t1072 = 0.5 * t901 + 0.5 * t907 + 0.5 * t927 + 0.5 * t932;
-    let t1073 = 0.5 * t911 + 0.5 * t917 + 0.5 * t961 + 0.5 * t965;
-    let t1074 = 0.5 * t945 + 0.5 * t951 + 0.5 * t971 + 0.5 * t977;
-    let t1075 = 0.5 * t785 + 0.5 * t786 + 0.5 * t787 - 0.5 * t788 - 0.5 * t789
-        - 0.5 * t842 - 0.5 * t843 + 0.5 * t844;
-    let t1076 = 0.5 * t795 + 0.5 * t796 + 0.5 * t797 + 0.5 * t798 + 0.5 * t799
-        - 0.5 * t860 + 0.5 * t861;
-    let t1077 = 0.5 * t803 + 0.5 * t804 + 0.5 * t806 - 0.5 * t807 - 0.5 * t888
-        + 0.5 * t889;
-    let t1078 = 0.5 * t817 + 0.5 * t818 + 0.5 * t819 + 0.5 * t820 + 0.5 * t821
-        - 0.5 * t918 + 0.5 * t919;
-    let t1079 = 0.5 * t837 + 0.5 * t838 + 0.5 * t839 + 0.5 * t840 + 0.5 * t841
-        - 0.5 * t952 + 0.5 * t953;
-    let t1080 = 0.5 * t984 + 0.5 * t985;
-    let t1081 = 0.5 * t986 + 0.5 * t987 - t988 + t989;
-    let t1082 = t595 + 0.5 * t606 + 0.5 * t990 + 0.5 * t991 - t992 - t993 - t994;
-    let t1083 = 0.5 * t653 + t936 - t937 + 0.5 * t995 + t996 + t997 + t998 + t999;
-    let t1084 = 0.5 * t694 - t686 - t709 - t881 + 0.5 * t1000 + 0.5 * t1001 + t1002
-        + t1003 + 0.5 * t1004;
-    let t1085 = 0.5 * t1005 - 0.5 * t422 + 0.5 * t1006 + 0.5 * t1013 + 0.5 * t1014;
-    let t1086 = 0.5 * t1007 - 0.5 * t450 + 0.5 * t1008 + 0.5 * t1025;
-    let t1087 = 0.5 * t1009 - 0.5 * t484 + 0.5 * t1010 + 0.5 * t1033;
-    let t1088 = 0.5 * t1011 - 0.5 * t522 + 0.5 * t1012 + 0.5 * t1040;
-    let t1089 = 0.5 * t1015 + 0.5 * t1016 + 0.5 * t1017 - 0.5 * t1018 + 0.5 * t1026
-        + 0.5 * t1027;
-    let t1090 = 0.5 * t1019 + 0.5 * t1020 + 0.5 * t1021 + 0.5 * t1034 + 0.5 * t1035;
-    let t1091 = 0.5 * t1022 + 0.5 * t1023 + 0.5 * t1024 + 0.5 * t1041 + 0.5 * t1042;
-    let t1092 = 0.5 * t1028 + 0.5 * t1029 + 0.5 * t1036 + 0.5 * t1037;
-    let t1093 = 0.5 * t1031 + 0.5 * t1032 + 0.5 * t1043 + 0.5 * t1044;
-    let t1094 = 0.5 * t1038 + 0.5 * t1039 + 0.5 * t1045 + 0.5 * t1046;
-    let t1095 = 0.5 * t788 - 0.5 * t785 - 0.5 * t786 - 0.5 * t787 + 0.5 * t789
-        + 0.5 * t842 + 0.5 * t843 - 0.5 * t844;
-    let t1096 = 0.5 * t845 + 0.5 * t846 + 0.5 * t847 + 0.5 * t848 - 0.5 * t862;
-    let t1097 = 0.5 * t849 + 0.5 * t850 + 0.5 * t851 - 0.5 * t890;
-    let t1098 = 0.5 * t852 + 0.5 * t855 + 0.5 * t856 - 0.5 * t920;
-    let t1099 = 0.5 * t857 + 0.5 * t858 + 0.5 * t859 - 0.5 * t954;
-    let t1100 = 0.5 * t422 + 0.5 * t1005 + 0.5 * t1006 - 0.5 * t1013 - 0.5 * t1014;
-    let t1101 = 0.5 * t450 + 0.5 * t1007 + 0.5 * t1008 - 0.5 * t1025;
-    let t1102 = 0.5 * t484 + 0.5 * t1009 + 0.5 * t1010 - 0.5 * t1033;
-    let t1103 = 0.5 * t522 + 0.5 * t1011 + 0.5 * t1012 - 0.5 * t1040;
-    let t1104 = 0.5 * t574 + 0.5 * t576 - t577 - t591;
-    let t1105 = t113 + 0.5 * t604 - t605 + t627 - t628;
-    let t1106 = 0.5 * t631 + 0.5 * t648 + 0.5 * t649 - t682 - t683;
-    let t1107 = 0.5 * t692 + 0.5 * t724 + t781 + t782 + t783 + 0.5 * t784;
-    let t1108 = 0.5 * t551 - 0.5 * t437 + 0.5 * t868 + 0.5 * t869 - 0.5 * t870
-        + 0.5 * t894;
-    let t1109 = 0.5 * t554 - 0.5 * t471 + 0.5 * t876 + 0.5 * t877 + 0.5 * t878;
-    let t1110 = 0.5 * t561 - 0.5 * t512 + 0.5 * t884 + 0.5 * t885 + 0.5 * t886;
-    let t1111 = 0.5 * t902 - 0.5 * t681 + 0.5 * t903 + 0.5 * t905 - 0.5 * t906
-        + 0.5 * t929 + 0.5 * t930 + 0.5 * t931;
-    let t1112 = t771 + 0.5 * t772 - 0.5 * t831 + 0.5 * t913 + 0.5 * t915 + 0.5 * t916
-        + 0.5 * t963 + 0.5 * t964;
-    let t1113 = 0.5 * t948 + 0.5 * t949 + 0.5 * t950 + 0.5 * t974 + 0.5 * t975
-        - 0.5 * t976;
-    let t1114 = 0.5 * t860 - 0.5 * t795 - 0.5 * t796 - 0.5 * t797 - 0.5 * t798
-        - 0.5 * t799 - 0.5 * t861;
-    let t1115 = 0.5 * t862 - 0.5 * t845 - 0.5 * t846 - 0.5 * t847 - 0.5 * t848;
-    let t1116 = 0.5 * t867 + 0.5 * t871 - 0.5 * t893 - 0.5 * t895;
-    let t1117 = 0.5 * t875 + 0.5 * t879 - 0.5 * t922 - 0.5 * t923;
-    let t1118 = 0.5 * t883 + 0.5 * t887 - 0.5 * t956 - 0.5 * t957;
-    let t1119 = 0.5 * t1013 - 0.5 * t422 - 0.5 * t1005 - 0.5 * t1006 + 0.5 * t1014;
-    let t1120 = 0.5 * t1015 + 0.5 * t1016 + 0.5 * t1017 - 0.5 * t1018 - 0.5 * t1026
-        - 0.5 * t1027;
-    let t1121 = 0.5 * t1019 + 0.5 * t1020 + 0.5 * t1021 - 0.5 * t1034 - 0.5 * t1035;
-    let t1122 = 0.5 * t1022 + 0.5 * t1023 + 0.5 * t1024 - 0.5 * t1041 - 0.5 * t1042;
-    let t1123 = 0.5 * t437 - 0.5 * t551 + 0.5 * t868 + 0.5 * t869 - 0.5 * t870
-        - 0.5 * t894;
-    let t1124 = 0.5 * t471 - 0.5 * t554 + 0.5 * t876 + 0.5 * t877 + 0.5 * t878;
-    let t1125 = 0.5 * t512 - 0.5 * t561 + 0.5 * t884 + 0.5 * t885 + 0.5 * t886;
-    let t1126 = t595 + 0.5 * t606 + 0.5 * t609 - t994;
-    let t1127 = 0.5 * t653 + t936 - t937 + t998 + t999;
-    let t1128 = 0.5 * t694 - t686 - t709 + 0.5 * t753 - t881 + 0.5 * t1004;
-    let t1129 = 0.5 * t463 - 0.5 * t487 + 0.5 * t1047 + 0.5 * t1048;
-    let t1130 = 0.5 * t500 - 0.5 * t532 + 0.5 * t1049 + 0.5 * t1050;
-    let t1131 = 0.5 * t739 + t740 + 0.5 * t1051 + 0.5 * t1052 + 0.5 * t1053;
-    let t1132 = 0.5 * t807 - 0.5 * t803 - 0.5 * t804 - 0.5 * t806 + 0.5 * t888
-        - 0.5 * t889;
-    let t1133 = 0.5 * t890 - 0.5 * t849 - 0.5 * t850 - 0.5 * t851;
-    let t1134 = 0.5 * t893 - 0.5 * t867 - 0.5 * t871 + 0.5 * t895;
-    let t1135 = 0.5 * t901 + 0.5 * t907 - 0.5 * t927 - 0.5 * t932;
-    let t1136 = 0.5 * t911 + 0.5 * t917 - 0.5 * t961 - 0.5 * t965;
-    let t1137 = 0.5 * t1025 - 0.5 * t450 - 0.5 * t1007 - 0.5 * t1008;
-    let t1138 = 0.5 * t1018 - 0.5 * t1015 - 0.5 * t1016 - 0.5 * t1017 + 0.5 * t1026
-        + 0.5 * t1027;
-    let t1139 = 0.5 * t1028 + 0.5 * t1029 - 0.5 * t1036 - 0.5 * t1037;
-    let t1140 = 0.5 * t1031 + 0.5 * t1032 - 0.5 * t1043 - 0.5 * t1044;
-    let t1141 = 0.5 * t551 - 0.5 * t437 - 0.5 * t868 - 0.5 * t869 + 0.5 * t870
-        + 0.5 * t894;
-    let t1142 = 0.5 * t902 - 0.5 * t681 + 0.5 * t903 + 0.5 * t905 - 0.5 * t906
-        - 0.5 * t929 - 0.5 * t930 - 0.5 * t931;
-    let t1143 = 0.5 * t772 + 0.5 * t831 + 0.5 * t913 + 0.5 * t915 + 0.5 * t916
-        - 0.5 * t963 - 0.5 * t964;
-    let t1144 = 0.5 * t487 - 0.5 * t463 + 0.5 * t1047 + 0.5 * t1048;
-    let t1145 = 0.5 * t532 - 0.5 * t500 + 0.5 * t1049 + 0.5 * t1050;
-    let t1146 = 0.5 * t629 + 0.5 * t631;
-    let t1147 = 0.5 * t692 + 0.5 * t784;
-    let t1148 = 0.5 * t525 - 0.5 * t495 + 0.5 * t719 + 0.5 * t826;
-    let t1149 = 0.5 * t918 - 0.5 * t817 - 0.5 * t818 - 0.5 * t819 - 0.5 * t820
-        - 0.5 * t821 - 0.5 * t919;
-    let t1150 = 0.5 * t920 - 0.5 * t852 - 0.5 * t855 - 0.5 * t856;
-    let t1151 = 0.5 * t922 - 0.5 * t875 - 0.5 * t879 + 0.5 * t923;
-    let t1152 = 0.5 * t927 - 0.5 * t901 - 0.5 * t907 + 0.5 * t932;
-    let t1153 = 0.5 * t945 + 0.5 * t951 - 0.5 * t971 - 0.5 * t977;
-    let t1154 = 0.5 * t1033 - 0.5 * t484 - 0.5 * t1009 - 0.5 * t1010;
-    let t1155 = 0.5 * t1034 - 0.5 * t1019 - 0.5 * t1020 - 0.5 * t1021 + 0.5 * t1035;
-    let t1156 = 0.5 * t1036 - 0.5 * t1028 - 0.5 * t1029 + 0.5 * t1037;
-    let t1157 = 0.5 * t1038 + 0.5 * t1039 - 0.5 * t1045 - 0.5 * t1046;
-    let t1158 = 0.5 * t554 - 0.5 * t471 - 0.5 * t876 - 0.5 * t877 - 0.5 * t878;
-    let t1159 = 0.5 * t681 - 0.5 * t902 - 0.5 * t903 - 0.5 * t905 + 0.5 * t906
-        + 0.5 * t929 + 0.5 * t930 + 0.5 * t931;
-    let t1160 = 0.5 * t948 + 0.5 * t949 + 0.5 * t950 - 0.5 * t974 - 0.5 * t975
-        + 0.5 * t976;
-    let t1161 = 0.5 * t463 - 0.5 * t487 - 0.5 * t1047 - 0.5 * t1048;
-    let t1162 = 0.5 * t739 + 0.5 * t1051 - 0.5 * t1052 - 0.5 * t1053;
-    let t1163 = 0.5 * t495 - 0.5 * t525 + 0.5 * t719 + 0.5 * t826;
-    let t1164 = 0.5 * t694 - t686 + 0.5 * t702;
-    let t1165 = 0.5 * t952 - 0.5 * t837 - 0.5 * t838 - 0.5 * t839 - 0.5 * t840
-        - 0.5 * t841 - 0.5 * t953;
-    let t1166 = 0.5 * t954 - 0.5 * t857 - 0.5 * t858 - 0.5 * t859;
-    let t1167 = 0.5 * t956 - 0.5 * t883 - 0.5 * t887 + 0.5 * t957;
-    let t1168 = 0.5 * t961 - 0.5 * t911 - 0.5 * t917 + 0.5 * t965;
-    let t1169 = 0.5 * t971 - 0.5 * t945 - 0.5 * t951 + 0.5 * t977;
-    let t1170 = 0.5 * t1040 - 0.5 * t522 - 0.5 * t1011 - 0.5 * t1012;
-    let t1171 = 0.5 * t1041 - 0.5 * t1022 - 0.5 * t1023 - 0.5 * t1024 + 0.5 * t1042;
-    let t1172 = 0.5 * t1043 - 0.5 * t1031 - 0.5 * t1032 + 0.5 * t1044;
-    let t1173 = 0.5 * t1045 - 0.5 * t1038 - 0.5 * t1039 + 0.5 * t1046;
-    let t1174 = 0.5 * t561 - 0.5 * t512 - 0.5 * t884 - 0.5 * t885 - 0.5 * t886;
-    let t1175 = 0.5 * t963 - 0.5 * t772 - 0.5 * t831 - 0.5 * t913 - 0.5 * t915
-        - 0.5 * t916 + 0.5 * t964;
-    let t1176 = 0.5 * t974 - 0.5 * t948 - 0.5 * t949 - 0.5 * t950 + 0.5 * t975
-        - 0.5 * t976;
-    let t1177 = 0.5 * t500 - 0.5 * t532 - 0.5 * t1049 - 0.5 * t1050;
-    let t1178 = 0.5 * t1052 - 0.5 * t739 - 0.5 * t1051 + 0.5 * t1053;
-    let t1179 = 0.5 * t525 - 0.5 * t495 - 0.5 * t719 - 0.5 * t826;
+    let t0 = q1.sin();
+    let t1 = q2.cos();
+    let t2 = q2.sin();
+    let t3 = q3.cos();
+    let t4 = q3.sin();
+    let t5 = q4.cos();
+    let t6 = q4.sin();
+    let t7 = q5.cos();
+    let t8 = q5.sin();
+    let t9 = q6.cos();
+    let t10 = q6.sin();
+    let t11 = q7.cos();
+    let t12 = q7.sin();
+    let t13 = q1.cos();
+    let t14 = -t0;
+    let t15 = t0;
+    let t16 = t1 * t13;
+    let t17 = -t2 * t13;
+    let t18 = t1 * t15;
+    let t19 = -t2 * t15;
+    let t20 = -t2;
+    let t21 = -t1;
+    let t22 = t3 * t16 + t4 * t14;
+    let t23 = t3 * t14 - t4 * t16;
+    let t24 = -t17;
+    let t25 = p.o3y * t17;
+    let t26 = t3 * t18 + t4 * t13;
+    let t27 = t3 * t13 - t4 * t18;
+    let t28 = -t19;
+    let t29 = p.o3y * t19;
+    let t30 = t3 * t20;
+    let t31 = -t4 * t20;
+    let t32 = -t21;
+    let t33 = p.o1z + p.o3y * t21;
+    let t34 = t5 * t22 + t6 * t24;
+    let t35 = t5 * t24 - t6 * t22;
+    let t36 = -t23;
+    let t37 = t25 + p.o4x * t22;
+    let t38 = t5 * t26 + t6 * t28;
+    let t39 = t5 * t28 - t6 * t26;
+    let t40 = -t27;
+    let t41 = t29 + p.o4x * t26;
+    let t42 = t5 * t30 + t6 * t32;
+    let t43 = t5 * t32 - t6 * t30;
+    let t44 = -t31;
+    let t45 = t33 + p.o4x * t30;
+    let t46 = t7 * t34 - t8 * t36;
+    let t47 = -t8 * t34 - t7 * t36;
+    let t48 = t37 + p.o5x * t34 + p.o5y * t35;
+    let t49 = t7 * t38 - t8 * t40;
+    let t50 = -t8 * t38 - t7 * t40;
+    let t51 = t41 + p.o5x * t38 + p.o5y * t39;
+    let t52 = t7 * t42 - t8 * t44;
+    let t53 = -t8 * t42 - t7 * t44;
+    let t54 = t45 + p.o5x * t42 + p.o5y * t43;
+    let t55 = t9 * t46 + t10 * t35;
+    let t56 = t9 * t35 - t10 * t46;
+    let t57 = -t47;
+    let t58 = t9 * t49 + t10 * t39;
+    let t59 = t9 * t39 - t10 * t49;
+    let t60 = -t50;
+    let t61 = t9 * t52 + t10 * t43;
+    let t62 = t9 * t43 - t10 * t52;
+    let t63 = -t53;
+    let t64 = t11 * t55 + t12 * t57;
+    let t65 = t11 * t57 - t12 * t55;
+    let t66 = -t56;
+    let t67 = t48 + p.o7x * t55;
+    let t68 = t11 * t58 + t12 * t60;
+    let t69 = t11 * t60 - t12 * t58;
+    let t70 = -t59;
+    let t71 = t51 + p.o7x * t58;
+    let t72 = t11 * t61 + t12 * t63;
+    let t73 = t11 * t63 - t12 * t61;
+    let t74 = -t62;
+    let t75 = t54 + p.o7x * t61;
+    let t76 = p.c1x * t13 + p.c1y * t14;
+    let t77 = p.c1x * t15 + p.c1y * t13;
+    let t78 = -p.o1z * t13;
+    let t79 = p.o1z * t14;
+    let t80 = dq2 * t14;
+    let t81 = dq2 * t13;
+    let t82 = dq2 * t78;
+    let t83 = dq2 * t79;
+    let t84 = -dq1 * t13;
+    let t85 = dq1 * t14;
+    let t86 = t13 * t80 - t14 * t81;
+    let t87 = -dq1 * t79;
+    let t88 = dq1 * t78;
+    let t89 = t79 * t80 - t78 * t81 + t13 * t82 - t14 * t83;
+    let t90 = p.c2x * t16 + p.c2y * t17 + p.c2z * t14;
+    let t91 = p.c2x * t18 + p.c2y * t19 + p.c2z * t13;
+    let t92 = p.o1z + p.c2x * t20 + p.c2y * t21;
+    let t93 = p.i2xx * t16 + p.i2xy * t17 + p.i2xz * t14;
+    let t94 = p.i2xy * t16 + p.i2yy * t17 + p.i2yz * t14;
+    let t95 = p.i2xz * t16 + p.i2yz * t17 + p.i2zz * t14;
+    let t96 = p.i2xx * t18 + p.i2xy * t19 + p.i2xz * t13;
+    let t97 = p.i2xy * t18 + p.i2yy * t19 + p.i2yz * t13;
+    let t98 = t16 * t93 + t17 * t94 + t14 * t95;
+    let t99 = t18 * t93 + t19 * t94 + t13 * t95;
+    let t100 = t20 * t93 + t21 * t94;
+    let t101 = t18 * t96 + t19 * t97
+        + t13 * (p.i2xz * t18 + p.i2yz * t19 + p.i2zz * t13);
+    let t102 = t20 * t96 + t21 * t97;
+    let t103 = t20 * (p.i2xx * t20 + p.i2xy * t21) + t21 * (p.i2xy * t20 + p.i2yy * t21);
+    let t104 = p.m2 * t90;
+    let t105 = p.m2 * t91;
+    let t106 = p.m2 * t92;
+    let t107 = p.m2 * (t90 * t90 + t91 * t91 + t92 * t92);
+    let t108 = t98 - t90 * t104 + t107;
+    let t109 = t99 - t91 * t104;
+    let t110 = t100 - t92 * t104;
+    let t111 = t101 + t107 - t91 * t105;
+    let t112 = t102 - t92 * t105;
+    let t113 = t103 + t107 - t92 * t106;
+    let t114 = t82 + t81 * t92 - dq1 * t91;
+    let t115 = t83 + dq1 * t90 - t80 * t92;
+    let t116 = t80 * t91 - t81 * t90;
+    let t117 = t81 * t100;
+    let t118 = dq1 * t99;
+    let t119 = t80 * t102;
+    let t120 = p.m2 * t114;
+    let t121 = p.m2 * t115;
+    let t122 = p.m2 * t116;
+    let t123 = p.m2 * (t90 * t114 + t91 * t115 + t92 * t116);
+    let t124 = t29 * t32 - t28 * t33;
+    let t125 = t24 * t33 - t25 * t32;
+    let t126 = t25 * t28 - t24 * t29;
+    let t127 = t80 + dq3 * t24;
+    let t128 = t81 + dq3 * t28;
+    let t129 = dq1 + dq3 * t32;
+    let t130 = t82 + dq3 * t124;
+    let t131 = t83 + dq3 * t125;
+    let t132 = dq3 * t126;
+    let t133 = t32 * t128 - t28 * t129;
+    let t134 = t24 * t129 - t32 * t127;
+    let t135 = t28 * t127 - t24 * t128;
+    let t136 = t126 * t128 - t125 * t129 + t32 * t131 - t28 * t132;
+    let t137 = t124 * t129 - t126 * t127 + t24 * t132 - t32 * t130;
+    let t138 = t125 * t127 - t124 * t128 + t28 * t130 - t24 * t131;
+    let t139 = t25 + p.c3x * t22 + p.c3y * t23 + p.c3z * t24;
+    let t140 = t29 + p.c3x * t26 + p.c3y * t27 + p.c3z * t28;
+    let t141 = t33 + p.c3x * t30 + p.c3y * t31 + p.c3z * t32;
+    let t142 = p.i3xx * t22 + p.i3xy * t23 + p.i3xz * t24;
+    let t143 = p.i3xy * t22 + p.i3yy * t23 + p.i3yz * t24;
+    let t144 = p.i3xz * t22 + p.i3yz * t23 + p.i3zz * t24;
+    let t145 = p.i3xx * t26 + p.i3xy * t27 + p.i3xz * t28;
+    let t146 = p.i3xy * t26 + p.i3yy * t27 + p.i3yz * t28;
+    let t147 = p.i3xz * t26 + p.i3yz * t27 + p.i3zz * t28;
+    let t148 = t22 * t142 + t23 * t143 + t24 * t144;
+    let t149 = t26 * t142 + t27 * t143 + t28 * t144;
+    let t150 = t30 * t142 + t31 * t143 + t32 * t144;
+    let t151 = t26 * t145 + t27 * t146 + t28 * t147;
+    let t152 = t30 * t145 + t31 * t146 + t32 * t147;
+    let t153 = t30 * (p.i3xx * t30 + p.i3xy * t31 + p.i3xz * t32)
+        + t31 * (p.i3xy * t30 + p.i3yy * t31 + p.i3yz * t32)
+        + t32 * (p.i3xz * t30 + p.i3yz * t31 + p.i3zz * t32);
+    let t154 = p.m3 * t139;
+    let t155 = p.m3 * t140;
+    let t156 = p.m3 * t141;
+    let t157 = p.m3 * (t139 * t139 + t140 * t140 + t141 * t141);
+    let t158 = t148 - t139 * t154 + t157;
+    let t159 = t149 - t140 * t154;
+    let t160 = t150 - t141 * t154;
+    let t161 = t151 + t157 - t140 * t155;
+    let t162 = t152 - t141 * t155;
+    let t163 = t153 + t157 - t141 * t156;
+    let t164 = t130 + t128 * t141 - t129 * t140;
+    let t165 = t131 + t129 * t139 - t127 * t141;
+    let t166 = t132 + t127 * t140 - t128 * t139;
+    let t167 = t128 * t150;
+    let t168 = t129 * t149;
+    let t169 = t127 * t152;
+    let t170 = p.m3 * t164;
+    let t171 = p.m3 * t165;
+    let t172 = p.m3 * t166;
+    let t173 = p.m3 * (t139 * t164 + t140 * t165 + t141 * t166);
+    let t174 = t41 * t44 - t40 * t45;
+    let t175 = t36 * t45 - t37 * t44;
+    let t176 = t37 * t40 - t36 * t41;
+    let t177 = t127 + dq4 * t36;
+    let t178 = t128 + dq4 * t40;
+    let t179 = t129 + dq4 * t44;
+    let t180 = t130 + dq4 * t174;
+    let t181 = t131 + dq4 * t175;
+    let t182 = t132 + dq4 * t176;
+    let t183 = t44 * t178 - t40 * t179;
+    let t184 = t36 * t179 - t44 * t177;
+    let t185 = t40 * t177 - t36 * t178;
+    let t186 = t176 * t178 - t175 * t179 + t44 * t181 - t40 * t182;
+    let t187 = t174 * t179 - t176 * t177 + t36 * t182 - t44 * t180;
+    let t188 = t175 * t177 - t174 * t178 + t40 * t180 - t36 * t181;
+    let t189 = t37 + p.c4x * t34 + p.c4y * t35 + p.c4z * t36;
+    let t190 = t41 + p.c4x * t38 + p.c4y * t39 + p.c4z * t40;
+    let t191 = t45 + p.c4x * t42 + p.c4y * t43 + p.c4z * t44;
+    let t192 = p.i4xx * t34 + p.i4xy * t35 + p.i4xz * t36;
+    let t193 = p.i4xy * t34 + p.i4yy * t35 + p.i4yz * t36;
+    let t194 = p.i4xz * t34 + p.i4yz * t35 + p.i4zz * t36;
+    let t195 = p.i4xx * t38 + p.i4xy * t39 + p.i4xz * t40;
+    let t196 = p.i4xy * t38 + p.i4yy * t39 + p.i4yz * t40;
+    let t197 = p.i4xz * t38 + p.i4yz * t39 + p.i4zz * t40;
+    let t198 = t34 * t192 + t35 * t193 + t36 * t194;
+    let t199 = t38 * t192 + t39 * t193 + t40 * t194;
+    let t200 = t42 * t192 + t43 * t193 + t44 * t194;
+    let t201 = t38 * t195 + t39 * t196 + t40 * t197;
+    let t202 = t42 * t195 + t43 * t196 + t44 * t197;
+    let t203 = t42 * (p.i4xx * t42 + p.i4xy * t43 + p.i4xz * t44)
+        + t43 * (p.i4xy * t42 + p.i4yy * t43 + p.i4yz * t44)
+        + t44 * (p.i4xz * t42 + p.i4yz * t43 + p.i4zz * t44);
+    let t204 = p.m4 * t189;
+    let t205 = p.m4 * t190;
+    let t206 = p.m4 * t191;
+    let t207 = p.m4 * (t189 * t189 + t190 * t190 + t191 * t191);
+    let t208 = t198 - t189 * t204 + t207;
+    let t209 = t199 - t190 * t204;
+    let t210 = t200 - t191 * t204;
+    let t211 = t201 + t207 - t190 * t205;
+    let t212 = t202 - t191 * t205;
+    let t213 = t203 + t207 - t191 * t206;
+    let t214 = t180 + t178 * t191 - t179 * t190;
+    let t215 = t181 + t179 * t189 - t177 * t191;
+    let t216 = t182 + t177 * t190 - t178 * t189;
+    let t217 = t178 * t200;
+    let t218 = t179 * t199;
+    let t219 = t177 * t202;
+    let t220 = p.m4 * t214;
+    let t221 = p.m4 * t215;
+    let t222 = p.m4 * t216;
+    let t223 = p.m4 * (t189 * t214 + t190 * t215 + t191 * t216);
+    let t224 = t43 * t51 - t39 * t54;
+    let t225 = t35 * t54 - t43 * t48;
+    let t226 = t39 * t48 - t35 * t51;
+    let t227 = t177 + dq5 * t35;
+    let t228 = t178 + dq5 * t39;
+    let t229 = t179 + dq5 * t43;
+    let t230 = t180 + dq5 * t224;
+    let t231 = t181 + dq5 * t225;
+    let t232 = t182 + dq5 * t226;
+    let t233 = t43 * t228 - t39 * t229;
+    let t234 = t35 * t229 - t43 * t227;
+    let t235 = t39 * t227 - t35 * t228;
+    let t236 = t226 * t228 - t225 * t229 + t43 * t231 - t39 * t232;
+    let t237 = t224 * t229 - t226 * t227 + t35 * t232 - t43 * t230;
+    let t238 = t225 * t227 - t224 * t228 + t39 * t230 - t35 * t231;
+    let t239 = t48 + p.c5x * t46 + p.c5y * t47 + p.c5z * t35;
+    let t240 = t51 + p.c5x * t49 + p.c5y * t50 + p.c5z * t39;
+    let t241 = t54 + p.c5x * t52 + p.c5y * t53 + p.c5z * t43;
+    let t242 = p.i5xx * t46 + p.i5xy * t47 + p.i5xz * t35;
+    let t243 = p.i5xy * t46 + p.i5yy * t47 + p.i5yz * t35;
+    let t244 = p.i5xz * t46 + p.i5yz * t47 + p.i5zz * t35;
+    let t245 = p.i5xx * t49 + p.i5xy * t50 + p.i5xz * t39;
+    let t246 = p.i5xy * t49 + p.i5yy * t50 + p.i5yz * t39;
+    let t247 = p.i5xz * t49 + p.i5yz * t50 + p.i5zz * t39;
+    let t248 = t46 * t242 + t47 * t243 + t35 * t244;
+    let t249 = t49 * t242 + t50 * t243 + t39 * t244;
+    let t250 = t52 * t242 + t53 * t243 + t43 * t244;
+    let t251 = t49 * t245 + t50 * t246 + t39 * t247;
+    let t252 = t52 * t245 + t53 * t246 + t43 * t247;
+    let t253 = t52 * (p.i5xx * t52 + p.i5xy * t53 + p.i5xz * t43)
+        + t53 * (p.i5xy * t52 + p.i5yy * t53 + p.i5yz * t43)
+        + t43 * (p.i5xz * t52 + p.i5yz * t53 + p.i5zz * t43);
+    let t254 = p.m5 * t239;
+    let t255 = p.m5 * t240;
+    let t256 = p.m5 * t241;
+    let t257 = p.m5 * (t239 * t239 + t240 * t240 + t241 * t241);
+    let t258 = t248 - t239 * t254 + t257;
+    let t259 = t249 - t240 * t254;
+    let t260 = t250 - t241 * t254;
+    let t261 = t251 + t257 - t240 * t255;
+    let t262 = t252 - t241 * t255;
+    let t263 = t253 + t257 - t241 * t256;
+    let t264 = t230 + t228 * t241 - t229 * t240;
+    let t265 = t231 + t229 * t239 - t227 * t241;
+    let t266 = t232 + t227 * t240 - t228 * t239;
+    let t267 = t228 * t250;
+    let t268 = t229 * t249;
+    let t269 = t227 * t252;
+    let t270 = p.m5 * t264;
+    let t271 = p.m5 * t265;
+    let t272 = p.m5 * t266;
+    let t273 = p.m5 * (t239 * t264 + t240 * t265 + t241 * t266);
+    let t274 = t51 * t63 - t54 * t60;
+    let t275 = t54 * t57 - t48 * t63;
+    let t276 = t48 * t60 - t51 * t57;
+    let t277 = t227 + dq6 * t57;
+    let t278 = t228 + dq6 * t60;
+    let t279 = t229 + dq6 * t63;
+    let t280 = t230 + dq6 * t274;
+    let t281 = t231 + dq6 * t275;
+    let t282 = t232 + dq6 * t276;
+    let t283 = t63 * t278 - t60 * t279;
+    let t284 = t57 * t279 - t63 * t277;
+    let t285 = t60 * t277 - t57 * t278;
+    let t286 = t276 * t278 - t275 * t279 + t63 * t281 - t60 * t282;
+    let t287 = t274 * t279 - t276 * t277 + t57 * t282 - t63 * t280;
+    let t288 = t275 * t277 - t274 * t278 + t60 * t280 - t57 * t281;
+    let t289 = t48 + p.c6x * t55 + p.c6y * t56 + p.c6z * t57;
+    let t290 = t51 + p.c6x * t58 + p.c6y * t59 + p.c6z * t60;
+    let t291 = t54 + p.c6x * t61 + p.c6y * t62 + p.c6z * t63;
+    let t292 = p.i6xx * t55 + p.i6xy * t56 + p.i6xz * t57;
+    let t293 = p.i6xy * t55 + p.i6yy * t56 + p.i6yz * t57;
+    let t294 = p.i6xz * t55 + p.i6yz * t56 + p.i6zz * t57;
+    let t295 = p.i6xx * t58 + p.i6xy * t59 + p.i6xz * t60;
+    let t296 = p.i6xy * t58 + p.i6yy * t59 + p.i6yz * t60;
+    let t297 = p.i6xz * t58 + p.i6yz * t59 + p.i6zz * t60;
+    let t298 = t55 * t292 + t56 * t293 + t57 * t294;
+    let t299 = t58 * t292 + t59 * t293 + t60 * t294;
+    let t300 = t61 * t292 + t62 * t293 + t63 * t294;
+    let t301 = t58 * t295 + t59 * t296 + t60 * t297;
+    let t302 = t61 * t295 + t62 * t296 + t63 * t297;
+    let t303 = t61 * (p.i6xx * t61 + p.i6xy * t62 + p.i6xz * t63)
+        + t62 * (p.i6xy * t61 + p.i6yy * t62 + p.i6yz * t63)
+        + t63 * (p.i6xz * t61 + p.i6yz * t62 + p.i6zz * t63);
+    let t304 = p.m6 * t289;
+    let t305 = p.m6 * t290;
+    let t306 = p.m6 * t291;
+    let t307 = p.m6 * (t289 * t289 + t290 * t290 + t291 * t291);
+    let t308 = t298 - t289 * t304 + t307;
+    let t309 = t299 - t290 * t304;
+    let t310 = t300 - t291 * t304;
+    let t311 = t301 + t307 - t290 * t305;
+    let t312 = t302 - t291 * t305;
+    let t313 = t303 + t307 - t291 * t306;
+    let t314 = t280 + t278 * t291 - t279 * t290;
+    let t315 = t281 + t279 * t289 - t277 * t291;
+    let t316 = t282 + t277 * t290 - t278 * t289;
+    let t317 = t278 * t300;
+    let t318 = t279 * t299;
+    let t319 = t277 * t302;
+    let t320 = p.m6 * t314;
+    let t321 = p.m6 * t315;
+    let t322 = p.m6 * t316;
+    let t323 = p.m6 * (t289 * t314 + t290 * t315 + t291 * t316);
+    let t324 = t71 * t74 - t70 * t75;
+    let t325 = t66 * t75 - t67 * t74;
+    let t326 = t67 * t70 - t66 * t71;
+    let t327 = t277 + dq7 * t66;
+    let t328 = t278 + dq7 * t70;
+    let t329 = t279 + dq7 * t74;
+    let t330 = t280 + dq7 * t324;
+    let t331 = t281 + dq7 * t325;
+    let t332 = t282 + dq7 * t326;
+    let t333 = t74 * t328 - t70 * t329;
+    let t334 = t66 * t329 - t74 * t327;
+    let t335 = t70 * t327 - t66 * t328;
+    let t336 = t326 * t328 - t325 * t329 + t74 * t331 - t70 * t332;
+    let t337 = t324 * t329 - t326 * t327 + t66 * t332 - t74 * t330;
+    let t338 = t325 * t327 - t324 * t328 + t70 * t330 - t66 * t331;
+    let t339 = t67 + p.c7x * t64 + p.c7y * t65 + p.c7z * t66;
+    let t340 = t71 + p.c7x * t68 + p.c7y * t69 + p.c7z * t70;
+    let t341 = t75 + p.c7x * t72 + p.c7y * t73 + p.c7z * t74;
+    let t342 = p.i7xx * t64 + p.i7xy * t65 + p.i7xz * t66;
+    let t343 = p.i7xy * t64 + p.i7yy * t65 + p.i7yz * t66;
+    let t344 = p.i7xz * t64 + p.i7yz * t65 + p.i7zz * t66;
+    let t345 = p.i7xx * t68 + p.i7xy * t69 + p.i7xz * t70;
+    let t346 = p.i7xy * t68 + p.i7yy * t69 + p.i7yz * t70;
+    let t347 = p.i7xz * t68 + p.i7yz * t69 + p.i7zz * t70;
+    let t348 = t64 * t342 + t65 * t343 + t66 * t344;
+    let t349 = t68 * t342 + t69 * t343 + t70 * t344;
+    let t350 = t72 * t342 + t73 * t343 + t74 * t344;
+    let t351 = t68 * t345 + t69 * t346 + t70 * t347;
+    let t352 = t72 * t345 + t73 * t346 + t74 * t347;
+    let t353 = t72 * (p.i7xx * t72 + p.i7xy * t73 + p.i7xz * t74)
+        + t73 * (p.i7xy * t72 + p.i7yy * t73 + p.i7yz * t74)
+        + t74 * (p.i7xz * t72 + p.i7yz * t73 + p.i7zz * t74);
+    let t354 = p.m7 * t339;
+    let t355 = p.m7 * t340;
+    let t356 = p.m7 * t341;
+    let t357 = p.m7 * (t339 * t339 + t340 * t340 + t341 * t341);
+    let t358 = t348 - t339 * t354 + t357;
+    let t359 = t349 - t340 * t354;
+    let t360 = t350 - t341 * t354;
+    let t361 = t351 + t357 - t340 * t355;
+    let t362 = t352 - t341 * t355;
+    let t363 = t353 + t357 - t341 * t356;
+    let t364 = t330 + t328 * t341 - t329 * t340;
+    let t365 = t331 + t329 * t339 - t327 * t341;
+    let t366 = t332 + t327 * t340 - t328 * t339;
+    let t367 = t328 * t350;
+    let t368 = t329 * t349;
+    let t369 = t327 * t352;
+    let t370 = p.m7 * t364;
+    let t371 = p.m7 * t365;
+    let t372 = p.m7 * t366;
+    let t373 = p.m7 * (t339 * t364 + t340 * t365 + t341 * t366);
+    let t374 = 2.0 * t367 - 2.0 * t368 + 2.0 * t373 - 2.0 * t339 * t370;
+    let t375 = t329 * t348 - t327 * t350 + t328 * t352 - t329 * t351 - t340 * t370
+        - t339 * t371;
+    let t376 = t327 * t349 - t328 * t348 + t328 * t353 - t329 * t352 - t341 * t370
+        - t339 * t372;
+    let t377 = 2.0 * t368 - 2.0 * t369 + 2.0 * t373 - 2.0 * t340 * t371;
+    let t378 = t327 * t351 - t328 * t349 + t329 * t350 - t327 * t353 - t341 * t371
+        - t340 * t372;
+    let t379 = 2.0 * t369 - 2.0 * t367 + 2.0 * t373 - 2.0 * t341 * t372;
+    let t380 = t327 * t358 + t328 * t359 + t329 * t360 + t332 * t355 - t331 * t356;
+    let t381 = t327 * t359 + t328 * t361 + t329 * t362 + t330 * t356 - t332 * t354;
+    let t382 = t327 * t360 + t328 * t362 + t329 * t363 + t331 * t354 - t330 * t355;
+    let t383 = p.m7 * t330 - t329 * t355 + t328 * t356;
+    let t384 = p.m7 * t331 - t327 * t356 + t329 * t354;
+    let t385 = p.m7 * t332 - t328 * t354 + t327 * t355;
+    let t386 = t66 * t358 + t70 * t359 + t74 * t360 + t326 * t355 - t325 * t356;
+    let t387 = t66 * t359 + t70 * t361 + t74 * t362 + t324 * t356 - t326 * t354;
+    let t388 = t66 * t360 + t70 * t362 + t74 * t363 + t325 * t354 - t324 * t355;
+    let t389 = p.m7 * t324 - t74 * t355 + t70 * t356;
+    let t390 = p.m7 * t325 - t66 * t356 + t74 * t354;
+    let t391 = p.m7 * t326 - t70 * t354 + t66 * t355;
+    let t392 = t66 * t374;
+    let t393 = t70 * t375;
+    let t394 = t74 * t376;
+    let t395 = t66 * t375;
+    let t396 = t70 * t377;
+    let t397 = t74 * t378;
+    let t398 = t66 * t376;
+    let t399 = t70 * t378;
+    let t400 = t74 * t379;
+    let t401 = t326 * t371;
+    let t402 = t325 * t372;
+    let t403 = t324 * t372;
+    let t404 = t326 * t370;
+    let t405 = t325 * t370;
+    let t406 = t324 * t371;
+    let t407 = t74 * t371;
+    let t408 = t70 * t372;
+    let t409 = t66 * t372;
+    let t410 = t74 * t370;
+    let t411 = t70 * t370;
+    let t412 = t66 * t371;
+    let t413 = t70 * t382;
+    let t414 = t74 * t381;
+    let t415 = t74 * t380;
+    let t416 = t66 * t382;
+    let t417 = t66 * t381;
+    let t418 = t70 * t380;
+    let t419 = t325 * t385;
+    let t420 = t326 * t384;
+    let t421 = t326 * t383;
+    let t422 = t324 * t385;
+    let t423 = t324 * t384;
+    let t424 = t325 * t383;
+    let t425 = t70 * t385;
+    let t426 = t74 * t384;
+    let t427 = t74 * t383;
+    let t428 = t66 * t385;
+    let t429 = t66 * t384;
+    let t430 = t70 * t383;
+    let t431 = t333 * t358 + t334 * t359 + t335 * t360 + t338 * t355 - t337 * t356
+        + 0.5 * t392 + 0.5 * t393 + 0.5 * t394 + 0.5 * t401 - 0.5 * t402 + 0.5 * t413
+        - 0.5 * t414 + 0.5 * t419 - 0.5 * t420;
+    let t432 = t333 * t359 + t334 * t361 + t335 * t362 + t336 * t356 - t338 * t354
+        + 0.5 * t395 + 0.5 * t396 + 0.5 * t397 + 0.5 * t403 - 0.5 * t404 + 0.5 * t415
+        - 0.5 * t416 + 0.5 * t421 - 0.5 * t422;
+    let t433 = t333 * t360 + t334 * t362 + t335 * t363 + t337 * t354 - t336 * t355
+        + 0.5 * t398 + 0.5 * t399 + 0.5 * t400 + 0.5 * t405 - 0.5 * t406 + 0.5 * t417
+        - 0.5 * t418 + 0.5 * t423 - 0.5 * t424;
+    let t434 = p.m7 * t336 - t335 * t355 + t334 * t356 - 0.5 * t407 + 0.5 * t408
+        + 0.5 * t425 - 0.5 * t426;
+    let t435 = p.m7 * t337 - t333 * t356 + t335 * t354 - 0.5 * t409 + 0.5 * t410
+        + 0.5 * t427 - 0.5 * t428;
+    let t436 = p.m7 * t338 - t334 * t354 + t333 * t355 - 0.5 * t411 + 0.5 * t412
+        + 0.5 * t429 - 0.5 * t430;
+    let t437 = 0.5 * t392 + 0.5 * t393 + 0.5 * t394 + 0.5 * t401 - 0.5 * t402
+        - 0.5 * t413 + 0.5 * t414 - 0.5 * t419 + 0.5 * t420;
+    let t438 = 0.5 * t395 + 0.5 * t396 + 0.5 * t397 + 0.5 * t403 - 0.5 * t404
+        - 0.5 * t415 + 0.5 * t416 - 0.5 * t421 + 0.5 * t422;
+    let t439 = 0.5 * t398 + 0.5 * t399 + 0.5 * t400 + 0.5 * t405 - 0.5 * t406
+        - 0.5 * t417 + 0.5 * t418 - 0.5 * t423 + 0.5 * t424;
+    let t440 = 0.5 * t408 - 0.5 * t407 - 0.5 * t425 + 0.5 * t426;
+    let t441 = 0.5 * t410 - 0.5 * t409 - 0.5 * t427 + 0.5 * t428;
+    let t442 = 0.5 * t412 - 0.5 * t411 - 0.5 * t429 + 0.5 * t430;
+    let t443 = p.m6 + p.m7;
+    let t444 = t304 + t354;
+    let t445 = t305 + t355;
+    let t446 = t306 + t356;
+    let t447 = t308 + t358;
+    let t448 = t309 + t359;
+    let t449 = t310 + t360;
+    let t450 = t311 + t361;
+    let t451 = t312 + t362;
+    let t452 = t313 + t363;
+    let t453 = t320 + t370;
+    let t454 = t321 + t371;
+    let t455 = t322 + t372;
+    let t456 = (2.0 * t317 - 2.0 * t318 + 2.0 * t323 - 2.0 * t289 * t320) + t374;
+    let t457 = (t279 * t298 - t277 * t300 + t278 * t302 - t279 * t301 - t290 * t320
+        - t289 * t321) + t375;
+    let t458 = (t277 * t299 - t278 * t298 + t278 * t303 - t279 * t302 - t291 * t320
+        - t289 * t322) + t376;
+    let t459 = (2.0 * t318 - 2.0 * t319 + 2.0 * t323 - 2.0 * t290 * t321) + t377;
+    let t460 = (t277 * t301 - t278 * t299 + t279 * t300 - t277 * t303 - t291 * t321
+        - t290 * t322) + t378;
+    let t461 = (2.0 * t319 - 2.0 * t317 + 2.0 * t323 - 2.0 * t291 * t322) + t379;
+    let t462 = (t277 * t308 + t278 * t309 + t279 * t310 + t282 * t305 - t281 * t306)
+        + t380;
+    let t463 = (t277 * t309 + t278 * t311 + t279 * t312 + t280 * t306 - t282 * t304)
+        + t381;
+    let t464 = (t277 * t310 + t278 * t312 + t279 * t313 + t281 * t304 - t280 * t305)
+        + t382;
+    let t465 = (p.m6 * t280 - t279 * t305 + t278 * t306) + t383;
+    let t466 = (p.m6 * t281 - t277 * t306 + t279 * t304) + t384;
+    let t467 = (p.m6 * t282 - t278 * t304 + t277 * t305) + t385;
+    let t468 = t57 * t447 + t60 * t448 + t63 * t449 + t276 * t445 - t275 * t446;
+    let t469 = t57 * t448 + t60 * t450 + t63 * t451 + t274 * t446 - t276 * t444;
+    let t470 = t57 * t449 + t60 * t451 + t63 * t452 + t275 * t444 - t274 * t445;
+    let t471 = t274 * t443 - t63 * t445 + t60 * t446;
+    let t472 = t275 * t443 - t57 * t446 + t63 * t444;
+    let t473 = t276 * t443 - t60 * t444 + t57 * t445;
+    let t474 = t57 * t456;
+    let t475 = t60 * t457;
+    let t476 = t63 * t458;
+    let t477 = t57 * t457;
+    let t478 = t60 * t459;
+    let t479 = t63 * t460;
+    let t480 = t57 * t458;
+    let t481 = t60 * t460;
+    let t482 = t63 * t461;
+    let t483 = t276 * t454;
+    let t484 = t275 * t455;
+    let t485 = t274 * t455;
+    let t486 = t276 * t453;
+    let t487 = t275 * t453;
+    let t488 = t274 * t454;
+    let t489 = t63 * t454;
+    let t490 = t60 * t455;
+    let t491 = t57 * t455;
+    let t492 = t63 * t453;
+    let t493 = t60 * t453;
+    let t494 = t57 * t454;
+    let t495 = t60 * t464;
+    let t496 = t63 * t463;
+    let t497 = t63 * t462;
+    let t498 = t57 * t464;
+    let t499 = t57 * t463;
+    let t500 = t60 * t462;
+    let t501 = t275 * t467;
+    let t502 = t276 * t466;
+    let t503 = t276 * t465;
+    let t504 = t274 * t467;
+    let t505 = t274 * t466;
+    let t506 = t275 * t465;
+    let t507 = t60 * t467;
+    let t508 = t63 * t466;
+    let t509 = t63 * t465;
+    let t510 = t57 * t467;
+    let t511 = t57 * t466;
+    let t512 = t60 * t465;
+    let t513 = t283 * t447 + t284 * t448 + t285 * t449 + t288 * t445 - t287 * t446
+        + 0.5 * t474 + 0.5 * t475 + 0.5 * t476 + 0.5 * t483 - 0.5 * t484 + 0.5 * t495
+        - 0.5 * t496 + 0.5 * t501 - 0.5 * t502;
+    let t514 = t283 * t448 + t284 * t450 + t285 * t451 + t286 * t446 - t288 * t444
+        + 0.5 * t477 + 0.5 * t478 + 0.5 * t479 + 0.5 * t485 - 0.5 * t486 + 0.5 * t497
+        - 0.5 * t498 + 0.5 * t503 - 0.5 * t504;
+    let t515 = t283 * t449 + t284 * t451 + t285 * t452 + t287 * t444 - t286 * t445
+        + 0.5 * t480 + 0.5 * t481 + 0.5 * t482 + 0.5 * t487 - 0.5 * t488 + 0.5 * t499
+        - 0.5 * t500 + 0.5 * t505 - 0.5 * t506;
+    let t516 = t286 * t443 - t285 * t445 + t284 * t446 - 0.5 * t489 + 0.5 * t490
+        + 0.5 * t507 - 0.5 * t508;
+    let t517 = t287 * t443 - t283 * t446 + t285 * t444 - 0.5 * t491 + 0.5 * t492
+        + 0.5 * t509 - 0.5 * t510;
+    let t518 = t288 * t443 - t284 * t444 + t283 * t445 - 0.5 * t493 + 0.5 * t494
+        + 0.5 * t511 - 0.5 * t512;
+    let t519 = 0.5 * t474 + 0.5 * t475 + 0.5 * t476 + 0.5 * t483 - 0.5 * t484
+        - 0.5 * t495 + 0.5 * t496 - 0.5 * t501 + 0.5 * t502;
+    let t520 = 0.5 * t477 + 0.5 * t478 + 0.5 * t479 + 0.5 * t485 - 0.5 * t486
+        - 0.5 * t497 + 0.5 * t498 - 0.5 * t503 + 0.5 * t504;
+    let t521 = 0.5 * t480 + 0.5 * t481 + 0.5 * t482 + 0.5 * t487 - 0.5 * t488
+        - 0.5 * t499 + 0.5 * t500 - 0.5 * t505 + 0.5 * t506;
+    let t522 = 0.5 * t490 - 0.5 * t489 - 0.5 * t507 + 0.5 * t508;
+    let t523 = 0.5 * t492 - 0.5 * t491 - 0.5 * t509 + 0.5 * t510;
+    let t524 = 0.5 * t494 - 0.5 * t493 - 0.5 * t511 + 0.5 * t512;
+    let t525 = p.m5 + t443;
+    let t526 = t254 + t444;
+    let t527 = t255 + t445;
+    let t528 = t256 + t446;
+    let t529 = t258 + t447;
+    let t530 = t259 + t448;
+    let t531 = t260 + t449;
+    let t532 = t261 + t450;
+    let t533 = t262 + t451;
+    let t534 = t263 + t452;
+    let t535 = t270 + t453;
+    let t536 = t271 + t454;
+    let t537 = t272 + t455;
+    let t538 = (2.0 * t267 - 2.0 * t268 + 2.0 * t273 - 2.0 * t239 * t270) + t456;
+    let t539 = (t229 * t248 - t227 * t250 + t228 * t252 - t229 * t251 - t240 * t270
+        - t239 * t271) + t457;
+    let t540 = (t227 * t249 - t228 * t248 + t228 * t253 - t229 * t252 - t241 * t270
+        - t239 * t272) + t458;
+    let t541 = (2.0 * t268 - 2.0 * t269 + 2.0 * t273 - 2.0 * t240 * t271) + t459;
+    let t542 = (t227 * t251 - t228 * t249 + t229 * t250 - t227 * t253 - t241 * t271
+        - t240 * t272) + t460;
+    let t543 = (2.0 * t269 - 2.0 * t267 + 2.0 * t273 - 2.0 * t241 * t272) + t461;
+    let t544 = (t227 * t258 + t228 * t259 + t229 * t260 + t232 * t255 - t231 * t256)
+        + t462;
+    let t545 = (t227 * t259 + t228 * t261 + t229 * t262 + t230 * t256 - t232 * t254)
+        + t463;
+    let t546 = (t227 * t260 + t228 * t262 + t229 * t263 + t231 * t254 - t230 * t255)
+        + t464;
+    let t547 = (p.m5 * t230 - t229 * t255 + t228 * t256) + t465;
+    let t548 = (p.m5 * t231 - t227 * t256 + t229 * t254) + t466;
+    let t549 = (p.m5 * t232 - t228 * t254 + t227 * t255) + t467;
+    let t550 = t35 * t529 + t39 * t530 + t43 * t531 + t226 * t527 - t225 * t528;
+    let t551 = t35 * t530 + t39 * t532 + t43 * t533 + t224 * t528 - t226 * t526;
+    let t552 = t35 * t531 + t39 * t533 + t43 * t534 + t225 * t526 - t224 * t527;
+    let t553 = t224 * t525 - t43 * t527 + t39 * t528;
+    let t554 = t225 * t525 - t35 * t528 + t43 * t526;
+    let t555 = t226 * t525 - t39 * t526 + t35 * t527;
+    let t556 = t35 * t538;
+    let t557 = t39 * t539;
+    let t558 = t43 * t540;
+    let t559 = t35 * t539;
+    let t560 = t39 * t541;
+    let t561 = t43 * t542;
+    let t562 = t35 * t540;
+    let t563 = t39 * t542;
+    let t564 = t43 * t543;
+    let t565 = t226 * t536;
+    let t566 = t225 * t537;
+    let t567 = t224 * t537;
+    let t568 = t226 * t535;
+    let t569 = t225 * t535;
+    let t570 = t224 * t536;
+    let t571 = t43 * t536;
+    let t572 = t39 * t537;
+    let t573 = t35 * t537;
+    let t574 = t43 * t535;
+    let t575 = t39 * t535;
+    let t576 = t35 * t536;
+    let t577 = t39 * t546;
+    let t578 = t43 * t545;
+    let t579 = t43 * t544;
+    let t580 = t35 * t546;
+    let t581 = t35 * t545;
+    let t582 = t39 * t544;
+    let t583 = t225 * t549;
+    let t584 = t226 * t548;
+    let t585 = t226 * t547;
+    let t586 = t224 * t549;
+    let t587 = t224 * t548;
+    let t588 = t225 * t547;
+    let t589 = t39 * t549;
+    let t590 = t43 * t548;
+    let t591 = t43 * t547;
+    let t592 = t35 * t549;
+    let t593 = t35 * t548;
+    let t594 = t39 * t547;
+    let t595 = t233 * t529 + t234 * t530 + t235 * t531 + t238 * t527 - t237 * t528
+        + 0.5 * t556 + 0.5 * t557 + 0.5 * t558 + 0.5 * t565 - 0.5 * t566 + 0.5 * t577
+        - 0.5 * t578 + 0.5 * t583 - 0.5 * t584;
+    let t596 = t233 * t530 + t234 * t532 + t235 * t533 + t236 * t528 - t238 * t526
+        + 0.5 * t559 + 0.5 * t560 + 0.5 * t561 + 0.5 * t567 - 0.5 * t568 + 0.5 * t579
+        - 0.5 * t580 + 0.5 * t585 - 0.5 * t586;
+    let t597 = t233 * t531 + t234 * t533 + t235 * t534 + t237 * t526 - t236 * t527
+        + 0.5 * t562 + 0.5 * t563 + 0.5 * t564 + 0.5 * t569 - 0.5 * t570 + 0.5 * t581
+        - 0.5 * t582 + 0.5 * t587 - 0.5 * t588;
+    let t598 = t236 * t525 - t235 * t527 + t234 * t528 - 0.5 * t571 + 0.5 * t572
+        + 0.5 * t589 - 0.5 * t590;
+    let t599 = t237 * t525 - t233 * t528 + t235 * t526 - 0.5 * t573 + 0.5 * t574
+        + 0.5 * t591 - 0.5 * t592;
+    let t600 = t238 * t525 - t234 * t526 + t233 * t527 - 0.5 * t575 + 0.5 * t576
+        + 0.5 * t593 - 0.5 * t594;
+    let t601 = 0.5 * t556 + 0.5 * t557 + 0.5 * t558 + 0.5 * t565 - 0.5 * t566
+        - 0.5 * t577 + 0.5 * t578 - 0.5 * t583 + 0.5 * t584;
+    let t602 = 0.5 * t559 + 0.5 * t560 + 0.5 * t561 + 0.5 * t567 - 0.5 * t568
+        - 0.5 * t579 + 0.5 * t580 - 0.5 * t585 + 0.5 * t586;
+    let t603 = 0.5 * t562 + 0.5 * t563 + 0.5 * t564 + 0.5 * t569 - 0.5 * t570
+        - 0.5 * t581 + 0.5 * t582 - 0.5 * t587 + 0.5 * t588;
+    let t604 = 0.5 * t572 - 0.5 * t571 - 0.5 * t589 + 0.5 * t590;
+    let t605 = 0.5 * t574 - 0.5 * t573 - 0.5 * t591 + 0.5 * t592;
+    let t606 = 0.5 * t576 - 0.5 * t575 - 0.5 * t593 + 0.5 * t594;
+    let t607 = p.m4 + t525;
+    let t608 = t204 + t526;
+    let t609 = t205 + t527;
+    let t610 = t206 + t528;
+    let t611 = t208 + t529;
+    let t612 = t209 + t530;
+    let t613 = t210 + t531;
+    let t614 = t211 + t532;
+    let t615 = t212 + t533;
+    let t616 = t213 + t534;
+    let t617 = t220 + t535;
+    let t618 = t221 + t536;
+    let t619 = t222 + t537;
+    let t620 = (2.0 * t217 - 2.0 * t218 + 2.0 * t223 - 2.0 * t189 * t220) + t538;
+    let t621 = (t179 * t198 - t177 * t200 + t178 * t202 - t179 * t201 - t190 * t220
+        - t189 * t221) + t539;
+    let t622 = (t177 * t199 - t178 * t198 + t178 * t203 - t179 * t202 - t191 * t220
+        - t189 * t222) + t540;
+    let t623 = (2.0 * t218 - 2.0 * t219 + 2.0 * t223 - 2.0 * t190 * t221) + t541;
+    let t624 = (t177 * t201 - t178 * t199 + t179 * t200 - t177 * t203 - t191 * t221
+        - t190 * t222) + t542;
+    let t625 = (2.0 * t219 - 2.0 * t217 + 2.0 * t223 - 2.0 * t191 * t222) + t543;
+    let t626 = (t177 * t208 + t178 * t209 + t179 * t210 + t182 * t205 - t181 * t206)
+        + t544;
+    let t627 = (t177 * t209 + t178 * t211 + t179 * t212 + t180 * t206 - t182 * t204)
+        + t545;
+    let t628 = (t177 * t210 + t178 * t212 + t179 * t213 + t181 * t204 - t180 * t205)
+        + t546;
+    let t629 = (p.m4 * t180 - t179 * t205 + t178 * t206) + t547;
+    let t630 = (p.m4 * t181 - t177 * t206 + t179 * t204) + t548;
+    let t631 = (p.m4 * t182 - t178 * t204 + t177 * t205) + t549;
+    let t632 = t36 * t611 + t40 * t612 + t44 * t613 + t176 * t609 - t175 * t610;
+    let t633 = t36 * t612 + t40 * t614 + t44 * t615 + t174 * t610 - t176 * t608;
+    let t634 = t36 * t613 + t40 * t615 + t44 * t616 + t175 * t608 - t174 * t609;
+    let t635 = t174 * t607 - t44 * t609 + t40 * t610;
+    let t636 = t175 * t607 - t36 * t610 + t44 * t608;
+    let t637 = t176 * t607 - t40 * t608 + t36 * t609;
+    let t638 = t36 * t620;
+    let t639 = t40 * t621;
+    let t640 = t44 * t622;
+    let t641 = t36 * t621;
+    let t642 = t40 * t623;
+    let t643 = t44 * t624;
+    let t644 = t36 * t622;
+    let t645 = t40 * t624;
+    let t646 = t44 * t625;
+    let t647 = t176 * t618;
+    let t648 = t175 * t619;
+    let t649 = t174 * t619;
+    let t650 = t176 * t617;
+    let t651 = t175 * t617;
+    let t652 = t174 * t618;
+    let t653 = t44 * t618;
+    let t654 = t40 * t619;
+    let t655 = t36 * t619;
+    let t656 = t44 * t617;
+    let t657 = t40 * t617;
+    let t658 = t36 * t618;
+    let t659 = t40 * t628;
+    let t660 = t44 * t627;
+    let t661 = t44 * t626;
+    let t662 = t36 * t628;
+    let t663 = t36 * t627;
+    let t664 = t40 * t626;
+    let t665 = t175 * t631;
+    let t666 = t176 * t630;
+    let t667 = t176 * t629;
+    let t668 = t174 * t631;
+    let t669 = t174 * t630;
+    let t670 = t175 * t629;
+    let t671 = t40 * t631;
+    let t672 = t44 * t630;
+    let t673 = t44 * t629;
+    let t674 = t36 * t631;
+    let t675 = t36 * t630;
+    let t676 = t40 * t629;
+    let t677 = t183 * t611 + t184 * t612 + t185 * t613 + t188 * t609 - t187 * t610
+        + 0.5 * t638 + 0.5 * t639 + 0.5 * t640 + 0.5 * t647 - 0.5 * t648 + 0.5 * t659
+        - 0.5 * t660 + 0.5 * t665 - 0.5 * t666;
+    let t678 = t183 * t612 + t184 * t614 + t185 * t615 + t186 * t610 - t188 * t608
+        + 0.5 * t641 + 0.5 * t642 + 0.5 * t643 + 0.5 * t649 - 0.5 * t650 + 0.5 * t661
+        - 0.5 * t662 + 0.5 * t667 - 0.5 * t668;
+    let t679 = t183 * t613 + t184 * t615 + t185 * t616 + t187 * t608 - t186 * t609
+        + 0.5 * t644 + 0.5 * t645 + 0.5 * t646 + 0.5 * t651 - 0.5 * t652 + 0.5 * t663
+        - 0.5 * t664 + 0.5 * t669 - 0.5 * t670;
+    let t680 = t186 * t607 - t185 * t609 + t184 * t610 - 0.5 * t653 + 0.5 * t654
+        + 0.5 * t671 - 0.5 * t672;
+    let t681 = t187 * t607 - t183 * t610 + t185 * t608 - 0.5 * t655 + 0.5 * t656
+        + 0.5 * t673 - 0.5 * t674;
+    let t682 = 0.5 * t638 + 0.5 * t639 + 0.5 * t640 + 0.5 * t647 - 0.5 * t648
+        - 0.5 * t659 + 0.5 * t660 - 0.5 * t665 + 0.5 * t666;
+    let t683 = 0.5 * t641 + 0.5 * t642 + 0.5 * t643 + 0.5 * t649 - 0.5 * t650
+        - 0.5 * t661 + 0.5 * t662 - 0.5 * t667 + 0.5 * t668;
+    let t684 = 0.5 * t644 + 0.5 * t645 + 0.5 * t646 + 0.5 * t651 - 0.5 * t652
+        - 0.5 * t663 + 0.5 * t664 - 0.5 * t669 + 0.5 * t670;
+    let t685 = 0.5 * t654 - 0.5 * t653 - 0.5 * t671 + 0.5 * t672;
+    let t686 = 0.5 * t656 - 0.5 * t655 - 0.5 * t673 + 0.5 * t674;
+    let t687 = 0.5 * t658 - 0.5 * t657 - 0.5 * t675 + 0.5 * t676;
+    let t688 = p.m3 + t607;
+    let t689 = t154 + t608;
+    let t690 = t155 + t609;
+    let t691 = t156 + t610;
+    let t692 = t158 + t611;
+    let t693 = t159 + t612;
+    let t694 = t160 + t613;
+    let t695 = t161 + t614;
+    let t696 = t162 + t615;
+    let t697 = t163 + t616;
+    let t698 = t170 + t617;
+    let t699 = t171 + t618;
+    let t700 = t172 + t619;
+    let t701 = (2.0 * t167 - 2.0 * t168 + 2.0 * t173 - 2.0 * t139 * t170) + t620;
+    let t702 = (t129 * t148 - t127 * t150 + t128 * t152 - t129 * t151 - t140 * t170
+        - t139 * t171) + t621;
+    let t703 = (t127 * t149 - t128 * t148 + t128 * t153 - t129 * t152 - t141 * t170
+        - t139 * t172) + t622;
+    let t704 = (2.0 * t168 - 2.0 * t169 + 2.0 * t173 - 2.0 * t140 * t171) + t623;
+    let t705 = (t127 * t151 - t128 * t149 + t129 * t150 - t127 * t153 - t141 * t171
+        - t140 * t172) + t624;
+    let t706 = (2.0 * t169 - 2.0 * t167 + 2.0 * t173 - 2.0 * t141 * t172) + t625;
+    let t707 = (t127 * t158 + t128 * t159 + t129 * t160 + t132 * t155 - t131 * t156)
+        + t626;
+    let t708 = (t127 * t159 + t128 * t161 + t129 * t162 + t130 * t156 - t132 * t154)
+        + t627;
+    let t709 = (t127 * t160 + t128 * t162 + t129 * t163 + t131 * t154 - t130 * t155)
+        + t628;
+    let t710 = (p.m3 * t130 - t129 * t155 + t128 * t156) + t629;
+    let t711 = (p.m3 * t131 - t127 * t156 + t129 * t154) + t630;
+    let t712 = (p.m3 * t132 - t128 * t154 + t127 * t155) + t631;
+    let t713 = t24 * t692 + t28 * t693 + t32 * t694 + t126 * t690 - t125 * t691;
+    let t714 = t24 * t693 + t28 * t695 + t32 * t696 + t124 * t691 - t126 * t689;
+    let t715 = t24 * t694 + t28 * t696 + t32 * t697 + t125 * t689 - t124 * t690;
+    let t716 = t124 * t688 - t32 * t690 + t28 * t691;
+    let t717 = t125 * t688 - t24 * t691 + t32 * t689;
+    let t718 = t126 * t688 - t28 * t689 + t24 * t690;
+    let t719 = t24 * t701;
+    let t720 = t28 * t702;
+    let t721 = t32 * t703;
+    let t722 = t24 * t702;
+    let t723 = t28 * t704;
+    let t724 = t32 * t705;
+    let t725 = t24 * t703;
+    let t726 = t28 * t705;
+    let t727 = t32 * t706;
+    let t728 = t126 * t699;
+    let t729 = t125 * t700;
+    let t730 = t124 * t700;
+    let t731 = t126 * t698;
+    let t732 = t125 * t698;
+    let t733 = t124 * t699;
+    let t734 = t32 * t699;
+    let t735 = t28 * t700;
+    let t736 = t24 * t700;
+    let t737 = t32 * t698;
+    let t738 = t28 * t709;
+    let t739 = t32 * t708;
+    let t740 = t32 * t707;
+    let t741 = t24 * t709;
+    let t742 = t24 * t708;
+    let t743 = t28 * t707;
+    let t744 = t125 * t712;
+    let t745 = t126 * t711;
+    let t746 = t126 * t710;
+    let t747 = t124 * t712;
+    let t748 = t124 * t711;
+    let t749 = t125 * t710;
+    let t750 = t28 * t712;
+    let t751 = t32 * t711;
+    let t752 = t32 * t710;
+    let t753 = t24 * t712;
+    let t754 = 0.5 * t719 + 0.5 * t720 + 0.5 * t721 + 0.5 * t728 - 0.5 * t729
+        - 0.5 * t738 + 0.5 * t739 - 0.5 * t744 + 0.5 * t745;
+    let t755 = 0.5 * t722 + 0.5 * t723 + 0.5 * t724 + 0.5 * t730 - 0.5 * t731
+        - 0.5 * t740 + 0.5 * t741 - 0.5 * t746 + 0.5 * t747;
+    let t756 = 0.5 * t725 + 0.5 * t726 + 0.5 * t727 + 0.5 * t732 - 0.5 * t733
+        - 0.5 * t742 + 0.5 * t743 - 0.5 * t748 + 0.5 * t749;
+    let t757 = 0.5 * t735 - 0.5 * t734 - 0.5 * t750 + 0.5 * t751;
+    let t758 = 0.5 * t737 - 0.5 * t736 - 0.5 * t752 + 0.5 * t753;
+    let t759 = p.m2 + t688;
+    let t760 = t104 + t689;
+    let t761 = t105 + t690;
+    let t762 = t106 + t691;
+    let t763 = t109 + t693;
+    let t764 = t110 + t694;
+    let t765 = t112 + t696;
+    let t766 = t122 + t700;
+    let t767 = (dq1 * t98 - t80 * t100 + t81 * t102 - dq1 * t101 - t91 * t120
+        - t90 * t121) + t702;
+    let t768 = (t80 * t110 + t81 * t112 + dq1 * t113 + t83 * t104 - t82 * t105) + t709;
+    let t769 = (t80 * t105 - t81 * t104) + t712;
+    let t770 = t14
+        * ((t80 * t99 - t81 * t98 + t81 * t103 - dq1 * t102 - t92 * t120 - t90 * t122)
+            + t703);
+    let t771 = t13
+        * ((t80 * t101 - t81 * t99 + dq1 * t100 - t80 * t103 - t92 * t121 - t91 * t122)
+            + t705);
+    let t772 = t79 * (t120 + t698);
+    let t773 = t78 * (t121 + t699);
+    let t774 = t14 * ((t80 * t109 + t81 * t111 + dq1 * t112 + t82 * t106) + t708);
+    let t775 = t13 * ((t80 * t108 + t81 * t109 + dq1 * t110 - t83 * t106) + t707);
+    let t776 = t78 * ((p.m2 * t83 - t80 * t106 + dq1 * t104) + t711);
+    let t777 = t79 * ((p.m2 * t82 - dq1 * t105 + t81 * t106) + t710);
     [
         [
-            dq2 * t1054 + 0.5 * dq3 * t1 * t573 + dq4 * t1055 + dq5 * t1056 + dq6 * t1057
-                + dq7 * t1058,
-            dq1 * t1054
-                + dq2
-                    * (t3 * (t0 * t372 - t1 * t387)
-                        + t7
-                            * (t9 * (t0 * t394 - t1 * t2 * t391) - t1 * t2 * t400
-                                + t0 * t404) + t6 * (t0 * t261 - t1 * t2 * t344)
-                        - t1 * (p.m2 * p.c2y * p.c2z - p.i2yz + t2 * t347)
-                        + t0
-                            * (t87 - p.i2xz - p.i3xy + p.m2 * p.c2x * p.c2z + t121 + t263
-                                - t264)) + dq3 * t1059 + dq4 * t1060 + dq5 * t1061
-                + dq6 * t1062 + dq7 * t1063,
-            0.5 * t1064 + dq2 * t1059
-                + dq3
-                    * (t1 * t5 * (t2 * t405 - t3 * t320) + t1 * (t2 * t409 - t3 * t330))
-                + dq4 * t1065 + dq5 * t1066 + dq6 * t1067 + dq7 * t1068,
-            dq1 * t1055 + dq2 * t1060 + dq3 * t1065
-                + dq4
-                    * (t1
-                        * (t7 * (t2 * t790 + t3 * t863) + t3 * t864
-                            + t2 * (t118 - t346 + t791)) + t0 * t865) + dq5 * t1069
-                + dq6 * t1070 + dq7 * t1071,
-            dq1 * t1056 + dq2 * t1061 + dq3 * t1066 + dq4 * t1069
-                + dq5
-                    * (t1
-                        * (t2
-                            * (t408
-                                + t9
-                                    * (t4 * t613 - p.o3y * t7 * t61 - p.o5x * t5 * t7 * t71)
-                                + t4 * (t615 - t614) + t5 * t896 - t7 * t438) + t3 * t897)
-                        + t0 * t899) + dq6 * t1072 + dq7 * t1073,
-            dq1 * t1057 + dq2 * t1062 + dq3 * t1067 + dq4 * t1070 + dq5 * t1072
-                + dq6
-                    * (t1
-                        * (t2
-                            * (t4 * (t652 + t7 * (t872 - t873 + t933)) + t5 * t934
-                                + t7 * (t339 - t291)) + t3 * t935) + t0 * t940)
-                + dq7 * t1074,
-            dq1 * t1058 + dq2 * t1063 + dq3 * t1068 + dq4 * t1071 + dq5 * t1073
-                + dq6 * t1074
-                + dq7
-                    * (t1
-                        * (t2
-                            * (p.o3y * p.m7 * t6 * t48
-                                + t4 * (t6 * t978 + t7 * (t10 * t503 - t11 * t502))
-                                + t5 * t979 + p.o3y * p.m7 * t7 * t8 * t513) + t3 * t980)
-                        + t0 * t983),
+            0.5
+                * (2.0 * p.m1 * (t76 * (-dq1 * t77) + t77 * (dq1 * t76))
+                    + ((2.0 * t119 - 2.0 * t117 + 2.0 * t123 - 2.0 * t92 * t122)
+                        + t706)),
+            t84 * t764 + t85 * t765 + t86 * (t113 + t697) + t88 * t760 - t87 * t761
+                + 0.5 * t770 + 0.5 * t771 + 0.5 * t772 - 0.5 * t773 + 0.5 * t774
+                - 0.5 * t775 + 0.5 * t776 - 0.5 * t777,
+            t133 * t694 + t134 * t696 + t135 * t697 + t137 * t689 - t136 * t690
+                + 0.5 * t725 + 0.5 * t726 + 0.5 * t727 + 0.5 * t732 - 0.5 * t733
+                + 0.5 * t742 - 0.5 * t743 + 0.5 * t748 - 0.5 * t749,
+            t679,
+            t597,
+            t515,
+            t433,
         ],
         [
-            dq1 * (-0.5 * t571 - 0.5 * t572) + dq3 * t1075 + dq4 * t1076 + dq5 * t1077
-                + dq6 * t1078 + dq7 * t1079,
-            dq3 * t1080 + dq4 * t1081 + dq5 * t1082 + dq6 * t1083 + dq7 * t1084,
-            dq1 * t1075 + dq2 * t1080 + dq3 * (t2 * t387 - t349) + dq4 * t1085
-                + dq5 * t1086 + dq6 * t1087 + dq7 * t1088,
-            dq1 * t1076 + dq2 * t1081 + dq3 * t1085
-                + dq4
-                    * (t7 * (t3 * t580 + t2 * t863) + t2 * t864
-                        + t3 * (t104 - t430 + t582)) + dq5 * t1089 + dq6 * t1090
-                + dq7 * t1091,
-            dq1 * t1077 + dq2 * t1082 + dq3 * t1086 + dq4 * t1089
-                + dq5
-                    * (t3
-                        * (t801
-                            + t9 * (t4 * t599 - p.o3y * t7 * t71 - p.o5x * t5 * t7 * t61)
-                            + t4 * t898 + t5 * (p.o5x * t6 * t54 - t7 * t552)
-                            - t7 * t399) + t2 * t897) + dq6 * t1092 + dq7 * t1093,
-            dq1 * t1078 + dq2 * t1083 + dq3 * t1087 + dq4 * t1090 + dq5 * t1092
-                + dq6
-                    * (t2 * t935
-                        + t3
-                            * (t4 * t939 + t5 * (t8 * t556 - t9 * t558)
-                                + t7 * (t290 - t340))) + dq7 * t1094,
-            dq1 * t1079 + dq2 * t1084 + dq3 * t1088 + dq4 * t1091 + dq5 * t1093
-                + dq6 * t1094
-                + dq7
-                    * (t3
-                        * (p.o3y * p.m7 * t6 * t66 + t4 * t982
-                            + t5
-                                * (t757 + p.o5x * p.m7 * t6 * t48
-                                    + t8 * (t783 + p.o7x * p.m7 * t48))
-                            + p.o3y * p.m7 * t7 * t8 * t123) + t2 * t980),
+            0.5 * t770 + 0.5 * t771 + 0.5 * t772 - 0.5 * t773 - 0.5 * t774 + 0.5 * t775
+                - 0.5 * t776 + 0.5 * t777,
+            t84 * (t14 * (t108 + t692) + t13 * t763 - t79 * t762)
+                + t85 * (t14 * t763 + t13 * (t111 + t695) + t78 * t762)
+                + t86 * (t14 * t764 + t13 * t765 + t79 * t760 - t78 * t761)
+                + t87 * (t78 * t759 + t13 * t762) + t88 * (t79 * t759 - t14 * t762)
+                + t89 * (t14 * t761 - t13 * t760)
+                + t14
+                    * (0.5 * t14
+                        * ((2.0 * t117 - 2.0 * t118 + 2.0 * t123 - 2.0 * t90 * t120)
+                            + t701) + 0.5 * t13 * t767 - 0.5 * t79 * t766
+                        - 0.5 * t13 * t768 - 0.5 * t79 * t769)
+                + t13
+                    * (0.5 * t14 * t767
+                        + 0.5 * t13
+                            * ((2.0 * t118 - 2.0 * t119 + 2.0 * t123 - 2.0 * t91 * t121)
+                                + t704) + 0.5 * t78 * t766 + 0.5 * t14 * t768
+                        + 0.5 * t78 * t769) + t78 * (0.5 * t13 * t766 - 0.5 * t13 * t769)
+                + t79 * (0.5 * t14 * t769 - 0.5 * t14 * t766),
+            t14
+                * (t133 * t692 + t134 * t693 + t135 * t694 + t138 * t690 - t137 * t691
+                    + 0.5 * t719 + 0.5 * t720 + 0.5 * t721 + 0.5 * t728 - 0.5 * t729
+                    + 0.5 * t738 - 0.5 * t739 + 0.5 * t744 - 0.5 * t745)
+                + t13
+                    * (t133 * t693 + t134 * t695 + t135 * t696 + t136 * t691
+                        - t138 * t689 + 0.5 * t722 + 0.5 * t723 + 0.5 * t724 + 0.5 * t730
+                        - 0.5 * t731 + 0.5 * t740 - 0.5 * t741 + 0.5 * t746 - 0.5 * t747)
+                + t78
+                    * (t136 * t688 - t135 * t690 + t134 * t691 - 0.5 * t734 + 0.5 * t735
+                        + 0.5 * t750 - 0.5 * t751)
+                + t79
+                    * (t137 * t688 - t133 * t691 + t135 * t689 - 0.5 * t736 + 0.5 * t737
+                        + 0.5 * t752 - 0.5 * t753),
+            t14 * t677 + t13 * t678 + t78 * t680 + t79 * t681,
+            t14 * t595 + t13 * t596 + t78 * t598 + t79 * t599,
+            t14 * t513 + t13 * t514 + t78 * t516 + t79 * t517,
+            t14 * t431 + t13 * t432 + t78 * t434 + t79 * t435,
         ],
         [
-            dq2 * t1095 - 0.5 * t1064 + dq4 * t1096 + dq5 * t1097 + dq6 * t1098
-                + dq7 * t1099,
-            dq1 * t1095 + dq2 * (-0.5 * t984 - 0.5 * t985) + dq4 * t1100 + dq5 * t1101
-                + dq6 * t1102 + dq7 * t1103,
-            dq4 * t1104 + dq5 * t1105 + dq6 * t1106 + dq7 * t1107,
-            dq1 * t1096 + dq2 * t1100 + dq3 * t1104 + dq4 * t865 + dq5 * t1108
-                + dq6 * t1109 + dq7 * t1110,
-            dq1 * t1097 + dq2 * t1101 + dq3 * t1105 + dq4 * t1108 + dq5 * t899
-                + dq6 * t1111 + dq7 * t1112,
-            dq1 * t1098 + dq2 * t1102 + dq3 * t1106 + dq4 * t1109 + dq5 * t1111
-                + dq6 * t940 + dq7 * t1113,
-            dq1 * t1099 + dq2 * t1103 + dq3 * t1107 + dq4 * t1110 + dq5 * t1112
-                + dq6 * t1113 + dq7 * t983,
+            t756,
+            t84 * t713 + t85 * t714 + t86 * t715 + t87 * t716 + t88 * t717 + t89 * t718
+                + t14 * t754 + t13 * t755 + t78 * t757 + t79 * t758,
+            t133 * t713 + t134 * t714 + t135 * t715 + t136 * t716 + t137 * t717
+                + t138 * t718 + t24 * t754 + t28 * t755 + t32 * t756 + t124 * t757
+                + t125 * t758
+                + t126
+                    * (0.5 * t24 * t699 - 0.5 * t28 * t698 - 0.5 * t24 * t711
+                        + 0.5 * t28 * t710),
+            t24 * t677 + t28 * t678 + t32 * t679 + t124 * t680 + t125 * t681
+                + t126
+                    * (t188 * t607 - t184 * t608 + t183 * t609 - 0.5 * t657 + 0.5 * t658
+                        + 0.5 * t675 - 0.5 * t676),
+            t24 * t595 + t28 * t596 + t32 * t597 + t124 * t598 + t125 * t599
+                + t126 * t600,
+            t24 * t513 + t28 * t514 + t32 * t515 + t124 * t516 + t125 * t517
+                + t126 * t518,
+            t24 * t431 + t28 * t432 + t32 * t433 + t124 * t434 + t125 * t435
+                + t126 * t436,
         ],
         [
-            dq1 * (t577 - 0.5 * t574 - 0.5 * t576 - 0.5 * t590 + t591) + dq2 * t1114
-                + dq3 * t1115 + dq5 * t1116 + dq6 * t1117 + dq7 * t1118,
-            dq1 * t1114 + dq2 * (t988 - 0.5 * t986 - 0.5 * t987 - t989) + dq3 * t1119
-                + dq5 * t1120 + dq6 * t1121 + dq7 * t1122,
-            dq1 * t1115 + dq2 * t1119 + dq3 * (t577 - 0.5 * t574 - 0.5 * t576 + t591)
-                + dq5 * t1123 + dq6 * t1124 + dq7 * t1125,
-            dq5 * t1126 + dq6 * t1127 + dq7 * t1128,
-            dq1 * t1116 + dq2 * t1120 + dq3 * t1123 + dq4 * t1126
-                + dq5 * (t6 * t359 - t7 * t366) + dq6 * t1129 + dq7 * t1130,
-            dq1 * t1117 + dq2 * t1121 + dq3 * t1124 + dq4 * t1127 + dq5 * t1129
-                + dq6 * (t205 + t655 - t656 + t6 * t938) + dq7 * t1131,
-            dq1 * t1118 + dq2 * t1122 + dq3 * t1125 + dq4 * t1128 + dq5 * t1130
-                + dq6 * t1131 + dq7 * (t7 * t978 + t6 * t981 + p.o5x * p.m7 * t9 * t123),
+            t684,
+            t84 * t632 + t85 * t633 + t86 * t634 + t87 * t635 + t88 * t636 + t89 * t637
+                + t14 * t682 + t13 * t683 + t78 * t685 + t79 * t686,
+            t133 * t632 + t134 * t633 + t135 * t634 + t136 * t635 + t137 * t636
+                + t138 * t637 + t24 * t682 + t28 * t683 + t32 * t684 + t124 * t685
+                + t125 * t686 + t126 * t687,
+            t183 * t632 + t184 * t633 + t185 * t634 + t186 * t635 + t187 * t636
+                + t188 * t637 + t36 * t682 + t40 * t683 + t44 * t684 + t174 * t685
+                + t175 * t686 + t176 * t687,
+            t36 * t595 + t40 * t596 + t44 * t597 + t174 * t598 + t175 * t599
+                + t176 * t600,
+            t36 * t513 + t40 * t514 + t44 * t515 + t174 * t516 + t175 * t517
+                + t176 * t518,
+            t36 * t431 + t40 * t432 + t44 * t433 + t174 * t434 + t175 * t435
+                + t176 * t436,
         ],
         [
-            dq1 * (t605 - t113 - 0.5 * t604 - 0.5 * t625 - t627 + t628) + dq2 * t1132
-                + dq3 * t1133 + dq4 * t1134 + dq6 * t1135 + dq7 * t1136,
-            dq1 * t1132
-                + dq2
-                    * (t992 - t595 - 0.5 * t606 - 0.5 * t990 - 0.5 * t991 + t993 + t994)
-                + dq3 * t1137 + dq4 * t1138 + dq6 * t1139 + dq7 * t1140,
-            dq1 * t1133 + dq2 * t1137 + dq3 * (t605 - t113 - 0.5 * t604 - t627 + t628)
-                + dq4 * t1141 + dq6 * t1142 + dq7 * t1143,
-            dq1 * t1134 + dq2 * t1138 + dq3 * t1141
-                + dq4 * (t994 - t595 - 0.5 * t606 - 0.5 * t609) + dq6 * t1144
-                + dq7 * t1145,
-            dq6 * t1146 + dq7 * t1147,
-            dq1 * t1135 + dq2 * t1139 + dq3 * t1142 + dq4 * t1144 + dq5 * t1146
-                + dq6 * t811 + dq7 * t1148,
-            dq1 * t1136 + dq2 * t1140 + dq3 * t1143 + dq4 * t1145 + dq5 * t1147
-                + dq6 * t1148 + dq7 * (t711 + p.o7x * p.m7 * t8 * t66),
+            t603,
+            t84 * t550 + t85 * t551 + t86 * t552 + t87 * t553 + t88 * t554 + t89 * t555
+                + t14 * t601 + t13 * t602 + t78 * t604 + t79 * t605,
+            t133 * t550 + t134 * t551 + t135 * t552 + t136 * t553 + t137 * t554
+                + t138 * t555 + t24 * t601 + t28 * t602 + t32 * t603 + t124 * t604
+                + t125 * t605 + t126 * t606,
+            t183 * t550 + t184 * t551 + t185 * t552 + t186 * t553 + t187 * t554
+                + t188 * t555 + t36 * t601 + t40 * t602 + t44 * t603 + t174 * t604
+                + t175 * t605 + t176 * t606,
+            t233 * t550 + t234 * t551 + t235 * t552 + t236 * t553 + t237 * t554
+                + t238 * t555 + t35 * t601 + t39 * t602 + t43 * t603 + t224 * t604
+                + t225 * t605 + t226 * t606,
+            t35 * t513 + t39 * t514 + t43 * t515 + t224 * t516 + t225 * t517
+                + t226 * t518,
+            t35 * t431 + t39 * t432 + t43 * t433 + t224 * t434 + t225 * t435
+                + t226 * t436,
         ],
         [
-            dq1 * (t682 - 0.5 * t631 - 0.5 * t648 - 0.5 * t649 - 0.5 * t680 + t683)
-                + dq2 * t1149 + dq3 * t1150 + dq4 * t1151 + dq5 * t1152 + dq7 * t1153,
-            dq1 * t1149
-                + dq2
-                    * (t937 - 0.5 * t653 - t936 - 0.5 * t995 - t996 - t997 - t998 - t999)
-                + dq3 * t1154 + dq4 * t1155 + dq5 * t1156 + dq7 * t1157,
-            dq1 * t1150 + dq2 * t1154
-                + dq3 * (t682 - 0.5 * t631 - 0.5 * t648 - 0.5 * t649 + t683)
-                + dq4 * t1158 + dq5 * t1159 + dq7 * t1160,
-            dq1 * t1151 + dq2 * t1155 + dq3 * t1158
-                + dq4 * (t937 - 0.5 * t653 - t936 - t998 - t999) + dq5 * t1161
-                + dq7 * t1162,
-            dq1 * t1152 + dq2 * t1156 + dq3 * t1159 + dq4 * t1161
-                + dq5 * (-0.5 * t629 - 0.5 * t631) + dq7 * t1163,
-            dq7 * t1164,
-            dq1 * t1153 + dq2 * t1157 + dq3 * t1160 + dq4 * t1162 + dq5 * t1163
-                + dq6 * t1164 + dq7 * t699,
+            t521,
+            t84 * t468 + t85 * t469 + t86 * t470 + t87 * t471 + t88 * t472 + t89 * t473
+                + t14 * t519 + t13 * t520 + t78 * t522 + t79 * t523,
+            t133 * t468 + t134 * t469 + t135 * t470 + t136 * t471 + t137 * t472
+                + t138 * t473 + t24 * t519 + t28 * t520 + t32 * t521 + t124 * t522
+                + t125 * t523 + t126 * t524,
+            t183 * t468 + t184 * t469 + t185 * t470 + t186 * t471 + t187 * t472
+                + t188 * t473 + t36 * t519 + t40 * t520 + t44 * t521 + t174 * t522
+                + t175 * t523 + t176 * t524,
+            t233 * t468 + t234 * t469 + t235 * t470 + t236 * t471 + t237 * t472
+                + t238 * t473 + t35 * t519 + t39 * t520 + t43 * t521 + t224 * t522
+                + t225 * t523 + t226 * t524,
+            t283 * t468 + t284 * t469 + t285 * t470 + t286 * t471 + t287 * t472
+                + t288 * t473 + t57 * t519 + t60 * t520 + t63 * t521 + t274 * t522
+                + t275 * t523 + t276 * t524,
+            t57 * t431 + t60 * t432 + t63 * t433 + t274 * t434 + t275 * t435
+                + t276 * t436,
         ],
         [
-            dq1
-                * (-0.5 * t692 - 0.5 * t724 - 0.5 * t780 - t781 - t782 - t783
-                    - 0.5 * t784) + dq2 * t1165 + dq3 * t1166 + dq4 * t1167 + dq5 * t1168
-                + dq6 * t1169,
-            dq1 * t1165
-                + dq2
-                    * (t686 - 0.5 * t694 + t709 + t881 - 0.5 * t1000 - 0.5 * t1001
-                        - t1002 - t1003 - 0.5 * t1004) + dq3 * t1170 + dq4 * t1171
-                + dq5 * t1172 + dq6 * t1173,
-            dq1 * t1166 + dq2 * t1170
-                + dq3 * (-0.5 * t692 - 0.5 * t724 - t781 - t782 - t783 - 0.5 * t784)
-                + dq4 * t1174 + dq5 * t1175 + dq6 * t1176,
-            dq1 * t1167 + dq2 * t1171 + dq3 * t1174
-                + dq4 * (t686 - 0.5 * t694 + t709 - 0.5 * t753 + t881 - 0.5 * t1004)
-                + dq5 * t1177 + dq6 * t1178,
-            dq1 * t1168 + dq2 * t1172 + dq3 * t1175 + dq4 * t1177
-                + dq5 * (-0.5 * t692 - 0.5 * t784) + dq6 * t1179,
-            dq1 * t1169 + dq2 * t1173 + dq3 * t1176 + dq4 * t1178 + dq5 * t1179
-                + dq6 * (t686 - 0.5 * t694 - 0.5 * t702),
+            t439,
+            t84 * t386 + t85 * t387 + t86 * t388 + t87 * t389 + t88 * t390 + t89 * t391
+                + t14 * t437 + t13 * t438 + t78 * t440 + t79 * t441,
+            t133 * t386 + t134 * t387 + t135 * t388 + t136 * t389 + t137 * t390
+                + t138 * t391 + t24 * t437 + t28 * t438 + t32 * t439 + t124 * t440
+                + t125 * t441 + t126 * t442,
+            t183 * t386 + t184 * t387 + t185 * t388 + t186 * t389 + t187 * t390
+                + t188 * t391 + t36 * t437 + t40 * t438 + t44 * t439 + t174 * t440
+                + t175 * t441 + t176 * t442,
+            t233 * t386 + t234 * t387 + t235 * t388 + t236 * t389 + t237 * t390
+                + t238 * t391 + t35 * t437 + t39 * t438 + t43 * t439 + t224 * t440
+                + t225 * t441 + t226 * t442,
+            t283 * t386 + t284 * t387 + t285 * t388 + t286 * t389 + t287 * t390
+                + t288 * t391 + t57 * t437 + t60 * t438 + t63 * t439 + t274 * t440
+                + t275 * t441 + t276 * t442,
             0.0,
         ],
     ]
@@ -2612,6 +1818,7 @@ pub fn coriolis_times(
     dq: &[f64; DOF],
     v: &[f64; DOF],
 ) -> [f64; DOF] {
+    let q1 = q[0];
     let q2 = q[1];
     let q3 = q[2];
     let q4 = q[3];
@@ -2625,2160 +1832,1346 @@ pub fn coriolis_times(
     let dq5 = dq[4];
     let dq6 = dq[5];
     let dq7 = dq[6];
-    let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = q7.cos();
-    let t11 = q7.sin();
-    let t12 = p.o7x * t9;
-    let t13 = p.c3y * p.c3y;
-    let t14 = p.c3x * p.c3x;
-    let t15 = p.o3y * t5;
-    let t16 = p.o4x * t4;
-    let t17 = t16 - t15;
-    let t18 = p.o3y * t4;
-    let t19 = p.o4x * t5;
-    let t20 = -t18 - t19;
-    let t21 = p.c4y * p.c4y;
-    let t22 = p.c4x * p.c4x;
-    let t23 = p.c5x * t6;
-    let t24 = p.c5y * p.c5y;
-    let t25 = p.c5x * p.c5x;
-    let t26 = p.o5x * t6 * t8;
-    let t27 = p.o5y * t9;
-    let t28 = p.o5x * t6 * t9;
-    let t29 = p.o5y * t8;
-    let t30 = p.c6y * p.c6y;
-    let t31 = p.c6x * p.c6x;
-    let t32 = p.o7x * t10;
-    let t33 = p.c7x * t10;
-    let t34 = p.c7y * t11;
-    let t35 = p.c7y * p.c7y;
-    let t36 = p.c7x * p.c7x;
-    let t37 = p.o7x * p.m7 * p.c7y * t11;
-    let t38 = p.c7z * p.c7z;
-    let t39 = p.i7zz + p.m7 * (t35 + t36);
-    let t40 = p.m6 * p.c6x * p.c6y;
-    let t41 = p.m5 * (t25 - t24);
-    let t42 = p.c6z * p.c6z;
-    let t43 = p.m6 * (t31 - t42);
-    let t44 = p.m7 * p.c7y * (-p.c7x - t32);
-    let t45 = p.m6 * p.c6x * p.c6z;
-    let t46 = p.c7x * t11;
-    let t47 = p.c7y * t10;
-    let t48 = -t46 - t47;
-    let t49 = p.m6 * p.c6y * p.c6z;
-    let t50 = p.m5 * p.c5x * p.c5y;
-    let t51 = t50 - p.i5xy;
-    let t52 = p.m5 * p.c5y;
-    let t53 = p.m6 * p.c6z;
-    let t54 = p.m7 * t48 + t52 - t53;
-    let t55 = p.o5x * t54;
-    let t56 = p.o5x * (-p.o5x - 2.0 * t23);
-    let t57 = p.o5y * (p.o5y + 2.0 * p.c5z);
-    let t58 = p.c5z * p.c5z;
-    let t59 = p.m6 * p.c6y;
-    let t60 = p.m7 * p.c7z;
-    let t61 = t59 - t60;
-    let t62 = p.o5y * t61;
-    let t63 = p.m6 * p.c6x;
-    let t64 = p.m7 * (t34 - p.o7x - t33) - t63;
-    let t65 = p.o5x * t64;
-    let t66 = t46 + t47;
-    let t67 = p.o5y * t54;
-    let t68 = p.m5 * p.c5y * p.c5z;
-    let t69 = -p.m5 - p.m6 - p.m7;
-    let t70 = p.o5y * t69;
-    let t71 = t60 - t59;
-    let t72 = p.m5 * p.c5z;
-    let t73 = p.m4 * p.c4x * p.c4y;
-    let t74 = p.m4 * p.c4y;
-    let t75 = p.m5 * (t24 - t25);
-    let t76 = p.m6 * (t42 - t31);
-    let t77 = p.m7 * p.c7y * (p.c7x + t32);
-    let t78 = p.i5xy - t50;
-    let t79 = t53 - t52 + p.m7 * t66;
-    let t80 = p.o4x * t4 * t79;
-    let t81 = p.o5x * t79;
-    let t82 = p.m4 * p.c4x;
-    let t83 = p.c4z * p.c4z;
-    let t84 = p.o5y * t79;
-    let t85 = p.o5x * t4 * t54;
-    let t86 = p.m4 * p.c4x * p.c4z;
-    let t87 = p.m3 * p.c3x * p.c3y;
-    let t88 = p.o5y * (-p.o5y - 2.0 * p.c5z);
-    let t89 = p.o5y * t71;
-    let t90 = t63 + p.m7 * (p.o7x + t33 - t34);
-    let t91 = p.o5x * t90;
-    let t92 = p.m5 + p.m6 + p.m7;
-    let t93 = p.o5y * t92;
-    let t94 = p.o4x * t4 * t54;
-    let t95 = p.o5x * p.o5x;
-    let t96 = p.o5y * p.o5y;
-    let t97 = p.o3y * p.o3y;
-    let t98 = p.o4x * p.o4x;
-    let t99 = p.o3y * t4 * t61;
-    let t100 = p.o5x * t5 * t79;
-    let t101 = p.o3y * (p.m3 * p.c3y - p.m4 * p.c4z);
-    let t102 = p.m4 * p.c4y * p.c4z;
-    let t103 = t102 - p.i4yz;
-    let t104 = t4 * t103;
-    let t105 = p.m3 * p.c3y * p.c3z;
-    let t106 = p.o7x * (p.o7x + 2.0 * t33 - 2.0 * t34);
-    let t107 = p.o5x * t4 * t79;
-    let t108 = p.o3y * t4 * t71;
-    let t109 = p.o5x * t61;
-    let t110 = p.o3y * t71;
-    let t111 = p.o5x * t71;
-    let t112 = p.o4x * t71;
-    let t113 = p.o5x * t6 * t79;
-    let t114 = t18 - p.o5y + t19;
-    let t115 = p.i4yz - t102;
-    let t116 = t5 * t115;
-    let t117 = p.o5x * t5 * t54;
-    let t118 = t4 * t115;
-    let t119 = p.o5x * t6 * t71;
-    let t120 = p.o5x - t15 + t16;
-    let t121 = t5 * t103;
-    let t122 = p.o5x * t6 * t61;
-    let t123 = t34 - t33;
-    let t124 = p.i7yy - p.i7xx + p.m7 * (t36 - t35);
-    let t125 = t11 * t124;
-    let t126 = p.m7 * p.c7x * p.c7y;
-    let t127 = t126 - p.i7xy;
-    let t128 = t10 * t127;
-    let t129 = p.o7x * p.m7 * p.c7y;
-    let t130 = t125 + 2.0 * t128 + 2.0 * t129;
-    let t131 = t11 * t130;
-    let t132 = p.o7x * (-p.o7x - 2.0 * t33);
-    let t133 = p.i6xx - p.i6yy + p.i7xx - p.i7zz + p.m6 * (t30 - t31) + t131
-        + p.m7 * (t38 - t36 + t132);
-    let t134 = t9 * t133;
-    let t135 = p.m7 * p.c7x * p.c7z;
-    let t136 = t135 - p.i7xz;
-    let t137 = t10 * t136;
-    let t138 = p.m7 * p.c7y * p.c7z;
-    let t139 = p.i7yz - t138;
-    let t140 = t11 * t139;
-    let t141 = p.o7x * p.m7 * p.c7z;
-    let t142 = p.i6xy - t40 + t137 + t140 + t141;
-    let t143 = t8 * t142;
-    let t144 = t134 + 2.0 * t143;
-    let t145 = p.i7xx - p.i7yy + p.m7 * (t35 - t36);
-    let t146 = t11 * t145;
-    let t147 = p.i7xy - t126;
-    let t148 = t10 * t147;
-    let t149 = t146 - t129 + 2.0 * t148;
-    let t150 = t11 * t149;
-    let t151 = p.o7x * (p.o7x + 2.0 * t33);
-    let t152 = p.m7 * (t36 - t35 + t151);
-    let t153 = p.i5yy - p.i5xx - p.i6xx + p.i6zz - p.i7xx + p.i7yy + t41 + t43
-        + 2.0 * t150 + t152;
-    let t154 = p.i5yy - p.i5xx - p.i6xx + p.i6zz - p.i7xx + p.i7yy + t41 + t43
-        + t9 * t144 + 2.0 * t150 + t152;
-    let t155 = t7 * t154;
-    let t156 = t10 * t145;
-    let t157 = t11 * t127;
-    let t158 = p.o7x * p.m7 * p.c7x;
-    let t159 = t156 + 2.0 * t157 - t158;
-    let t160 = p.i6xz + p.i7xy + t44 - t45 + t11 * t159;
-    let t161 = t8 * t160;
-    let t162 = t10 * t139;
-    let t163 = p.i7xz - t135;
-    let t164 = t11 * t163;
-    let t165 = t49 - p.i6yz + t162 + t164;
-    let t166 = t9 * t165;
-    let t167 = t50 - p.i5xy + t161 + t166;
-    let t168 = t6 * t167;
-    let t169 = 2.0 * t55 + t155 + 2.0 * t168;
-    let t170 = t146 - 2.0 * t129 + 2.0 * t148;
-    let t171 = p.i6yy - p.i6xx - p.i7xx + p.i7zz + p.m6 * (t31 - t30) + t11 * t170
-        + p.m7 * (t36 - t38 + t151);
-    let t172 = t9 * t171;
-    let t173 = t10 * t163;
-    let t174 = t138 - p.i7yz;
-    let t175 = t11 * t174;
-    let t176 = t40 - p.i6xy - t141 + t173 + t175;
-    let t177 = t8 * t176;
-    let t178 = p.o5y * t90;
-    let t179 = t122 + t172 + 2.0 * t177 + t178;
-    let t180 = t125 + 2.0 * t128 + 2.0 * p.m7 * p.c7y * (p.o7x + t26);
-    let t181 = t11 * t180;
-    let t182 = p.m7 * (-p.o7x - t33) - t63;
-    let t183 = p.o5x * t6 * t182;
-    let t184 = t62 + t183;
-    let t185 = t8 * t184;
-    let t186 = p.i4xx - p.i4yy + p.i5xx - p.i5zz + p.i6xx - p.i6yy + p.i7xx - p.i7zz
-        + p.m5 * (t56 - t25 + t57 + t58) + p.m4 * (t21 - t22) + t7 * t169
-        + 2.0 * t9 * t179 + t181 + 2.0 * t185 + p.m7 * (t38 - t36 - t95 + t96 + t132)
-        + p.m6 * (t30 - t31 - t95 + t96);
-    let t187 = t5 * t186;
-    let t188 = t8 * t133;
-    let t189 = t9 * t176;
-    let t190 = t62 + t188 + 2.0 * t189;
-    let t191 = t6 * t190;
-    let t192 = t7 * t160;
-    let t193 = t65 + t191 + t192;
-    let t194 = p.o5y * t64;
-    let t195 = p.o5y * t8 * t64;
-    let t196 = p.m5 * p.c5x * (-p.o5y - p.c5z);
-    let t197 = p.i5xz + p.i6xy - t40 + t137 + t140 + t141 + t195 + t196;
-    let t198 = t6 * t197;
-    let t199 = t10 * t174;
-    let t200 = t11 * t136;
-    let t201 = p.i6yz - t49 + t199 + t200;
-    let t202 = t8 * t201;
-    let t203 = t67 - p.i5yz + t68 + t202;
-    let t204 = t7 * t203;
-    let t205 = p.o5x * t8 * t71;
-    let t206 = p.o5x * (t70 - t72);
-    let t207 = p.i4xy - t73 + t9 * t193 + t198 + t204 + t205 + t206;
-    let t208 = t4 * t207;
-    let t209 = p.o4x * t9 * t64;
-    let t210 = p.o4x * t8 * t71;
-    let t211 = t70 - t72 - t74;
-    let t212 = p.o4x * t211;
-    let t213 = t187 + 2.0 * t208 + 2.0 * t209 + 2.0 * t210 + 2.0 * t212;
-    let t214 = t172 + 2.0 * t177;
-    let t215 = t125 + 2.0 * t128 + t129;
-    let t216 = t11 * t215;
-    let t217 = p.m7 * (t35 - t36 + t132);
-    let t218 = p.i5xx - p.i5yy + p.i6xx - p.i6zz + p.i7xx - p.i7yy + t75 + t76
-        + 2.0 * t216 + t217;
-    let t219 = p.i5xx - p.i5yy + p.i6xx - p.i6zz + p.i7xx - p.i7yy + t75 + t76
-        + t9 * t214 + 2.0 * t216 + t217;
-    let t220 = t7 * t219;
-    let t221 = t10 * t124;
-    let t222 = t11 * t147;
-    let t223 = t158 + t221 + 2.0 * t222;
-    let t224 = t45 - p.i6xz - p.i7xy + t77 + t11 * t223;
-    let t225 = t8 * t224;
-    let t226 = t9 * t201;
-    let t227 = p.i5xy - t50 + t225 + t226;
-    let t228 = t6 * t227;
-    let t229 = t80 + t81 + t220 + 2.0 * t228;
-    let t230 = p.o4x * t4 * t71;
-    let t231 = t111 + t230;
-    let t232 = t134 + 2.0 * t143 + 2.0 * t6 * t231;
-    let t233 = t9 * t232;
-    let t234 = p.o4x * t4 * t90;
-    let t235 = t91 + t234;
-    let t236 = t8 * t235 + p.m5 * p.c5x * (p.o5x + t16);
-    let t237 = p.o5x * t92;
-    let t238 = t82 + t237;
-    let t239 = p.o4x * t238;
-    let t240 = p.i3yy - p.i3xx - p.i4xx + p.i4zz - p.i5xx + p.i5yy - p.i6xx + p.i6zz
-        - p.i7xx + p.i7yy + p.m3 * (t14 - t13) + 2.0 * t150 + t5 * t213 + 2.0 * t7 * t229
-        + t233 + 2.0 * t6 * t236 + 2.0 * p.o4x * t4 * t238
-        + p.m7 * (t36 - t35 + t95 + t98 + t151) + p.m5 * (t25 - t24 + t95 + t98)
-        + p.m6 * (t31 - t42 + t95 + t98) + p.m4 * (t22 - t83 + t98);
-    let t241 = t3 * t240;
-    let t242 = t6 * t154;
-    let t243 = t7 * t227;
-    let t244 = p.o5x * t8 * t90;
-    let t245 = p.o5x * t9 * t71;
-    let t246 = p.o5x * p.m5 * p.c5x;
-    let t247 = t242 + 2.0 * t243 + t244 + t245 + t246;
-    let t248 = t4 * t247;
-    let t249 = p.i5xz + p.i6xy - t40 + t137 + t140 + t141 + t195 + t196 + t9 * t190;
-    let t250 = t5 * t249;
-    let t251 = p.o4x * t8 * t90;
-    let t252 = p.o4x * t9 * t71;
-    let t253 = p.o4x * p.m5 * p.c5x;
-    let t254 = t251 + t252 + t253;
-    let t255 = t248 + t250 + t251 + t252 + t253;
-    let t256 = t9 * t224;
-    let t257 = t8 * t165;
-    let t258 = p.i5yz - t68 + t84 + t257;
-    let t259 = p.i5yz - t68 + t84 + t256 + t257;
-    let t260 = t5 * t259;
-    let t261 = p.o4x * t54 + t85 + t260;
-    let t262 = p.i4xz - p.i5xy + t50 - t86 + t161 + t166;
-    let t263 = t4 * t262;
-    let t264 = p.o4x * p.m4 * p.c4z;
-    let t265 = t87 - p.i3xy + t121 + t7 * t255 + t6 * t261 + t263 - t264;
-    let t266 = t241 + 2.0 * t2 * t265;
-    let t267 = 2.0 * t81 + t220 + 2.0 * t228;
-    let t268 = t119 + t134 + 2.0 * t143 + t194;
-    let t269 = t146 + 2.0 * t148 + 2.0 * p.m7 * p.c7y * (-p.o7x - t26);
-    let t270 = t63 + p.m7 * (p.o7x + t33);
-    let t271 = p.o5x * t6 * t270;
-    let t272 = t89 + t271;
-    let t273 = p.i4yy - p.i4xx - p.i5xx + p.i5zz - p.i6xx + p.i6yy - p.i7xx + p.i7zz
-        + p.m5 * (t25 - t58 + p.o5x * (p.o5x + 2.0 * t23) + t88) + p.m4 * (t22 - t21)
-        + t7 * t267 + 2.0 * t9 * t268 + t11 * t269 + 2.0 * t8 * t272
-        + p.m7 * (t36 - t38 + t95 - t96 + t151) + p.m6 * (t31 - t30 + t95 - t96);
-    let t274 = t5 * t273;
-    let t275 = t8 * t171;
-    let t276 = t9 * t142;
-    let t277 = t89 + t275 + 2.0 * t276;
-    let t278 = t6 * t277;
-    let t279 = t7 * t224;
-    let t280 = t91 + t278 + t279;
-    let t281 = p.o5y * t8 * t90;
-    let t282 = p.m5 * p.c5x * (p.o5y + p.c5z);
-    let t283 = t40 - p.i5xz - p.i6xy - t141 + t173 + t175 + t281 + t282;
-    let t284 = t6 * t283;
-    let t285 = t7 * t258;
-    let t286 = p.o5x * t8 * t61;
-    let t287 = p.o5x * (t72 + t93);
-    let t288 = t73 - p.i4xy + t9 * t280 + t284 + t285 + t286 + t287;
-    let t289 = t4 * t288;
-    let t290 = p.o3y * t8 * t64;
-    let t291 = p.o3y * t9 * t61;
-    let t292 = p.o3y * p.m5 * p.c5x;
-    let t293 = t290 + t291 - t292;
-    let t294 = t6 * t293;
-    let t295 = p.o3y * t7 * t54;
-    let t296 = p.o4x * t9 * t90;
-    let t297 = p.o4x * t8 * t61;
-    let t298 = t72 + t74 + t93;
-    let t299 = p.o4x * t298;
-    let t300 = p.o5x * t69;
-    let t301 = t300 - t82;
-    let t302 = p.o3y * t301;
-    let t303 = t274 + 2.0 * t289 + t294 + t295 + t296 + t297 + t299 + t302;
-    let t304 = 2.0 * t55 + 2.0 * t94 + t155 + 2.0 * t168;
-    let t305 = p.o3y * t64 + p.o4x * t6 * t61;
-    let t306 = t122 + t172 + 2.0 * t177 + t178 + t4 * t305;
-    let t307 = t110 + p.o4x * t6 * t64;
-    let t308 = p.o3y * t211;
-    let t309 = p.m5 * p.c5x * t6;
-    let t310 = t300 - t82 - t309;
-    let t311 = t8 * t307 + t308 + p.o4x * t310;
-    let t312 = p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
-        + p.i6xx - p.i6yy + p.i7xx - p.i7zz
-        + p.m3 * (p.o3y * (p.o3y - 2.0 * p.c3z) - t14 + p.c3z * p.c3z)
-        + p.m2 * (p.c2y * p.c2y - p.c2x * p.c2x) + t181 + 2.0 * t185 + t3 * t266
-        + 2.0 * t5 * t303 + t7 * t304 + 2.0 * t9 * t306 + 2.0 * t4 * t311
-        + p.m5 * (t56 - t25 + t57 + t58 + t97 - t98)
-        + p.m7 * (t38 - t36 - t95 + t96 + t97 - t98 + t132)
-        + p.m6 * (t30 - t31 - t95 + t96 + t97 - t98) + p.m4 * (t21 - t22 + t97 - t98);
-    let t313 = t4 * t273;
-    let t314 = t5 * t207;
-    let t315 = t6 * t254;
-    let t316 = p.o4x * t7 * t79;
-    let t317 = p.o3y * t9 * t90;
-    let t318 = p.o3y * t8 * t61;
-    let t319 = p.o3y * t298;
-    let t320 = t239 + t313 + 2.0 * t314 + t315 + t316 + t317 + t318 + t319;
-    let t321 = t89 + t99 + t275 + 2.0 * t276;
-    let t322 = t91 + t234 + t279 + t6 * t321;
-    let t323 = t9 * t322;
-    let t324 = p.o4x * t61 + p.o3y * t6 * t64;
-    let t325 = t295 + t299 + t8 * t324 + p.o3y * t310;
-    let t326 = t4 * t325;
-    let t327 = p.m3 * p.c3x;
-    let t328 = p.o3y * (p.o4x * (-p.m4 - p.m5 - p.m6 - p.m7) - t327);
-    let t329 = p.m3 * p.c3x * p.c3z;
-    let t330 = t73 - p.i3xz - p.i4xy + t284 + t285 + t286 + t287 + t323 + t326 + t328
-        + t329;
-    let t331 = t73 - p.i3xz - p.i4xy + t284 + t285 + t286 + t287 + t5 * t320 + t323
-        + t326 + t328 + t329;
-    let t332 = t6 * t219;
-    let t333 = t7 * t167;
-    let t334 = p.o5x * t8 * t64;
-    let t335 = p.o5x * t9 * t61;
-    let t336 = t332 - t246 + 2.0 * t333 + t334 + t335;
-    let t337 = t5 * t336;
-    let t338 = t4 * t249;
-    let t339 = p.o3y * t8 * t90;
-    let t340 = p.o3y * t9 * t71;
-    let t341 = t292 + t339 + t340;
-    let t342 = t292 + t337 + t338 + t339 + t340;
-    let t343 = t4 * t259;
-    let t344 = p.o3y * t54 + t100 + t343;
-    let t345 = p.i5xy - p.i4xz - t50 + t86 + t225 + t226;
-    let t346 = t5 * t345;
-    let t347 = p.i3yz + t101 + t104 - t105 + t346;
-    let t348 = p.i3yz + t101 + t104 - t105 + t7 * t342 + t6 * t344 + t346;
-    let t349 = t3 * t348;
-    let t350 = p.i2xy - p.m2 * p.c2x * p.c2y + t2 * t331 + t349;
-    let t351 = t251 + t253;
-    let t352 = t6 * t351;
-    let t353 = t239 + t316 + t352;
-    let t354 = t244 + t246;
-    let t355 = t6 * t354;
-    let t356 = p.o5x * t7 * t79;
-    let t357 = t2 * t240;
-    let t358 = t4 * t336;
-    let t359 = t40 - p.i5xz - p.i6xy - t141 + t173 + t175 + t281 + t282 + t9 * t277;
-    let t360 = t5 * t359;
-    let t361 = p.o4x * t8 * t64;
-    let t362 = p.o4x * t9 * t61;
-    let t363 = t361 - t253 + t362;
-    let t364 = t358 - t253 + t360 + t361 + t362;
-    let t365 = t9 * t160;
-    let t366 = t67 - p.i5yz + t68 + t202 + t365;
-    let t367 = t5 * t366;
-    let t368 = p.o4x * t79 + t107 + t367;
-    let t369 = t4 * t345;
-    let t370 = p.i3xy - t87 + t116 + t264 + t7 * t364 + t6 * t368 + t369;
-    let t371 = t3 * t370;
-    let t372 = t357 + 2.0 * t371;
-    let t373 = t4 * t186;
-    let t374 = t5 * t288;
-    let t375 = t6 * t363;
-    let t376 = p.o3y * t9 * t64;
-    let t377 = p.o3y * t8 * t71;
-    let t378 = p.o4x * t301;
-    let t379 = t308 + t373 + 2.0 * t374 + t375 + p.o4x * t7 * t54 + t376 + t377 + t378;
-    let t380 = t62 + t108 + t188 + 2.0 * t189;
-    let t381 = p.o4x * t4 * t64;
-    let t382 = t65 + t381;
-    let t383 = t65 + t192 + t6 * t380 + t381;
-    let t384 = t112 + p.o3y * t6 * t90;
-    let t385 = p.o3y * t7 * t79;
-    let t386 = t212 + t8 * t384 + t385 + p.o3y * (t82 + t237 + t309);
-    let t387 = p.i3xz + p.i4xy - t73 + t198 + t204 + t205 + t206 - t329 + t5 * t379
-        + t9 * t383 + t4 * t386 + p.o3y * (t327 + p.o4x * (p.m4 + p.m5 + p.m6 + p.m7));
-    let t388 = t7 * t165;
-    let t389 = t109 + t6 * t214 + 2.0 * t388;
-    let t390 = t4 * t190;
-    let t391 = t110 + t5 * t389 + t390;
-    let t392 = t111 + t6 * t144 + 2.0 * t7 * t201;
-    let t393 = t5 * t190;
-    let t394 = t112 + t4 * t392 + t393;
-    let t395 = t0 * t2 * t391 + t1 * t394;
-    let t396 = t65 + 2.0 * t192;
-    let t397 = t6 * t218 - t246 + t8 * t396 + 2.0 * t7 * t51;
-    let t398 = t4 * t197;
-    let t399 = t292 + t339;
-    let t400 = t292 + t339 + t5 * t397 + t398;
-    let t401 = t91 + 2.0 * t279;
-    let t402 = t246 + t6 * t153 + t8 * t401 + 2.0 * t7 * t78;
-    let t403 = t5 * t197;
-    let t404 = t251 + t253 + t4 * t402 + t403;
-    let t405 = p.i5xy - p.i4xz - t50 + t86 + t113 + t225 + t226 + t7 * t336;
-    let t406 = t2 * t320 + t3 * t405;
-    let t407 = t102 - p.i4yz + t7 * t249 + t6 * t259;
-    let t408 = p.o3y * t6 * t54;
-    let t409 = p.i3yz + t101 - t105 + t4 * t407 + t7 * t341 + t408;
-    let t410 = t358 + t360;
-    let t411 = 2.0 * t55 + t94 + t155 + 2.0 * t168 + p.o3y * t5 * t79;
-    let t412 = t3 * t411;
-    let t413 = t2 * t410 + t412;
-    let t414 = t317 + t318 + t319 + t375 + t378;
-    let t415 = t6 * t341;
-    let t416 = t296 + t297 + t299 + t415 + p.o3y * t238;
-    let t417 = t125 + 2.0 * t128 + 2.0 * p.m7 * p.c7y * (p.o7x + t26 + t27);
-    let t418 = t335 - t246 + p.o5x * t8 * t182;
-    let t419 = p.o5y * t9 * t182;
-    let t420 = p.o5y * t8 * t71;
-    let t421 = t4 * t414 - p.i4zz - p.i5yy - p.i6zz - p.i7yy + t5 * t416 + t11 * t417
-        + 2.0 * t6 * t418 + 2.0 * t419 + 2.0 * t420
-        + p.m7 * (t132 - t36 - t38 - t95 - t96) + p.m5 * (t88 - t25 - t58 - t95)
-        + p.m6 * (-t30 - t31 - t95 - t96) + p.m4 * (-t21 - t22);
-    let t422 = t3 * t421;
-    let t423 = t107 + t367;
-    let t424 = t116 + t369 + t6 * t423;
-    let t425 = t5 * t247;
-    let t426 = t4 * t359;
-    let t427 = t425 + t426;
-    let t428 = t4 * t366;
-    let t429 = t117 + t428;
-    let t430 = t5 * t262;
-    let t431 = t278 + t279;
-    let t432 = t119 + t134 + 2.0 * t143;
-    let t433 = t5 * t432;
-    let t434 = p.o3y * t6 * t61 + t4 * t431 + t433;
-    let t435 = t284 + t285;
-    let t436 = p.i5zz + p.i6yy + p.i7zz + p.m5 * (t24 + t25) + p.m6 * (t31 + t42)
-        + p.m7 * (t35 + t36 + t106) + t355 + t356;
-    let t437 = t5 * t436;
-    let t438 = t290 - t292;
-    let t439 = t295 + t9 * t434 + t4 * t435 + t437 + t6 * t438;
-    let t440 = t62 + t108 + t188 + 2.0 * t189 + p.o4x * t5 * t71;
-    let t441 = p.o3y * t4 * t90;
-    let t442 = p.o4x * t5 * t90;
-    let t443 = t194 + t441 + t442;
-    let t444 = t8 * t443;
-    let t445 = p.i5xz + p.i6xy - t40 + p.m5 * p.c5x * (t18 - p.o5y - p.c5z + t19) + t137
-        + t140 + t141 + t9 * t440 + t444;
-    let t446 = p.o3y * t4 * t54;
-    let t447 = p.o4x * t5 * t54;
-    let t448 = p.i5yz - t68 + t84 + t256 + t257 + t446 + t447;
-    let t449 = t7 * t445 + t6 * t448;
-    let t450 = t3 * t449;
-    let t451 = t191 + t192;
-    let t452 = t5 * t451;
-    let t453 = t4 * t432;
-    let t454 = p.o4x * t6 * t71 + t452 + t453;
-    let t455 = t198 + t204;
-    let t456 = t5 * t455;
-    let t457 = t4 * t436;
-    let t458 = t125 + 2.0 * t128 + p.m7 * p.c7y * (2.0 * p.o7x + t27);
-    let t459 = p.m7 * (t132 - t36 - t38);
-    let t460 = p.m6 * (-t30 - t31);
-    let t461 = t419 - p.i6zz - p.i7yy + t420 + t11 * t458 + t459 + t460;
-    let t462 = t225 + t226;
-    let t463 = t6 * t462;
-    let t464 = t7 * t461 + t463;
-    let t465 = p.o5x * p.c7y * t7;
-    let t466 = p.o7x * p.c7x;
-    let t467 = t156 + 2.0 * t157 + p.m7 * (t465 - t466);
-    let t468 = p.i6xz + p.i7xy + t44 - t45 + t11 * t467 + p.o5x * t7 * t182;
-    let t469 = p.i6yz - t49 + t199 + t200 + p.o5x * t7 * t71;
-    let t470 = t9 * t468 + t8 * t469;
-    let t471 = t5 * t470;
-    let t472 = t317 + t318;
-    let t473 = t4 * t464 + t471 + t7 * t472;
-    let t474 = t9 * t443;
-    let t475 = p.o4x * t5 * t61;
-    let t476 = t89 + t99 + t475;
-    let t477 = t131 - p.i6zz - p.i7yy + t459 + t460 + t474 + t8 * t476;
-    let t478 = p.o3y * t5 * t90;
-    let t479 = t65 + t192 + t381 + t478;
-    let t480 = p.o4x * t4 * t61;
-    let t481 = p.o3y * t5 * t71;
-    let t482 = t109 + t388 + t480 + t481;
-    let t483 = t6 * t477 + t8 * t479 + t9 * t482;
-    let t484 = t3 * t483;
-    let t485 = t146 + 2.0 * t148 + p.m7 * p.c7y * (-2.0 * p.o7x - t27);
-    let t486 = p.i6zz + p.i7yy + p.m6 * (t30 + t31) + t11 * t485 + p.o5y * t9 * t270
-        + p.o5y * t8 * t61 + p.m7 * (t36 + t38 + t151);
-    let t487 = t7 * t486;
-    let t488 = t161 + t166;
-    let t489 = t487 + t6 * t488;
-    let t490 = t5 * t489;
-    let t491 = t4 * t470;
-    let t492 = t209 + t210;
-    let t493 = p.m7 * (p.o7x * t123 - t35 - t36);
-    let t494 = t493 - p.i7zz;
-    let t495 = t9 * t494;
-    let t496 = t137 + t140;
-    let t497 = t8 * t496;
-    let t498 = p.o5y * p.m7 * t123;
-    let t499 = t495 + t497 + t498;
-    let t500 = t6 * t499;
-    let t501 = p.c7z - t29;
-    let t502 = p.m7 * p.c7y * t501 - p.i7yz;
-    let t503 = p.m7 * p.c7x * t501 - p.i7xz;
-    let t504 = t10 * t502 + t11 * t503;
-    let t505 = t500 + t7 * t504;
-    let t506 = p.o5x * p.m7 * t48;
-    let t507 = t493 - p.i7zz + p.o5x * p.m7 * t7 * t48;
-    let t508 = t173 + t175;
-    let t509 = t9 * t508;
-    let t510 = p.o5x * p.m7 * t123;
-    let t511 = t8 * t507 + t509 + p.o5x * p.m7 * t6 * t123;
-    let t512 = t5 * t511;
-    let t513 = t33 - t34;
-    let t514 = t4 * t505 + t512 + p.o3y * p.m7 * t6 * t513
-        + p.o3y * p.m7 * t7 * t8 * t66;
-    let t515 = t8 * t163 + p.m7 * p.c7x * (p.o5y + t12 - t18 - t19);
-    let t516 = t8 * t174 + p.m7 * p.c7y * (t18 - p.o5y - t12 + t19);
-    let t517 = t10 * t515 + t11 * t516 + t9 * t39;
-    let t518 = p.m7 * p.c7y * t10 * t114 + p.m7 * p.c7x * t11 * t114;
-    let t519 = t199 + t200 + t8 * t518;
-    let t520 = p.m7 * p.c7y * t10 * t120 + p.m7 * p.c7x * t11 * t120;
-    let t521 = t7 * t517 + t6 * t519 + t9 * t520;
-    let t522 = t3 * t521;
-    let t523 = p.m7 * (t35 + t36 + p.o7x * t513);
-    let t524 = p.i7zz + t523;
-    let t525 = t8 * t508;
-    let t526 = p.o5y * p.m7 * t513;
-    let t527 = t9 * t524 + t525 + t526;
-    let t528 = t29 - p.c7z;
-    let t529 = p.i7yz + p.m7 * p.c7y * t528;
-    let t530 = p.i7xz + p.m7 * p.c7x * t528;
-    let t531 = t10 * t529 + t11 * t530;
-    let t532 = t7 * t531;
-    let t533 = t6 * t527 + t532;
-    let t534 = t5 * t533;
-    let t535 = t4 * t511;
-    let t536 = p.o4x * p.m7 * t8 * t48;
-    let t537 = t274 + 2.0 * t289 + 2.0 * t296 + 2.0 * t297 + 2.0 * t299;
-    let t538 = t55 + t94 + t155 + 2.0 * t168;
-    let t539 = t109 + t480;
-    let t540 = t172 + 2.0 * t177 + 2.0 * t6 * t539;
-    let t541 = t8 * t382 + p.m5 * p.c5x * (-p.o5x - t16);
-    let t542 = p.i3xx - p.i3yy + p.i4xx - p.i4zz + p.i5xx - p.i5yy + p.i6xx - p.i6zz
-        + p.i7xx - p.i7yy + p.m3 * (t13 - t14) + 2.0 * t216 + t5 * t537 + 2.0 * t7 * t538
-        + t9 * t540 + 2.0 * t6 * t541 + 2.0 * p.o4x * t4 * t301
-        + p.m7 * (t35 - t36 - t95 - t98 + t132) + p.m5 * (t24 - t25 - t95 - t98)
-        + p.m6 * (t42 - t31 - t95 - t98) + p.m4 * (t83 - t22 - t98);
-    let t543 = t2 * t370;
-    let t544 = p.o3y * t5 * t54;
-    let t545 = t248 + t250;
-    let t546 = t2 * t411;
-    let t547 = t85 + t260;
-    let t548 = t4 * t451;
-    let t549 = t122 + t172 + 2.0 * t177;
-    let t550 = p.o3y * t6 * t71 + t548 + t5 * t549;
-    let t551 = t4 * t455;
-    let t552 = t334 - t246;
-    let t553 = p.m5 * (-t24 - t25) - p.i5zz - p.i6yy - p.i7zz + p.m6 * (-t31 - t42)
-        + t6 * t552 + p.o5x * t7 * t54
-        + p.m7 * (p.o7x * (2.0 * t34 - p.o7x - 2.0 * t33) - t35 - t36);
-    let t554 = t4 * t489;
-    let t555 = t221 + 2.0 * t222 + p.m7 * (t466 - t465);
-    let t556 = t45 - p.i6xz - p.i7xy + t77 + t11 * t555 + p.o5x * t7 * t270;
-    let t557 = p.o5x * t7 * t61;
-    let t558 = t49 - p.i6yz + t162 + t164 + t557;
-    let t559 = t9 * t556 + t8 * t558;
-    let t560 = t376 + t377;
-    let t561 = t4 * t533;
-    let t562 = p.o5x * p.m7 * t66;
-    let t563 = p.i7zz + t523 + p.o5x * p.m7 * t7 * t66;
-    let t564 = t9 * t496;
-    let t565 = p.o5x * p.m7 * t513;
-    let t566 = p.o5x * p.m7 * t6 * t513;
-    let t567 = t8 * t563 + t564 + t566;
-    let t568 = p.o3y * p.m7 * t6 * t123;
-    let t569 = p.o3y * p.m7 * t8 * t48;
-    let t570 = p.o3y * p.m7 * t7 * t8 * t48;
-    let t571 = t0 * (t1 * t312 + 2.0 * t0 * t350);
-    let t572 = t1 * (t0 * t312 - 2.0 * t1 * t350);
-    let t573 = t1 * (t2 * t266 + t3 * (t357 - 2.0 * t3 * t265))
-        + 2.0 * t0 * (t2 * t348 - t3 * t331);
-    let t574 = t4 * t213;
-    let t575 = t373 - 2.0 * t314;
-    let t576 = t5 * t575;
-    let t577 = p.o4x * t5 * t6 * t9 * t71;
-    let t578 = p.o4x * p.m5 * p.c5x * t5;
-    let t579 = t574 + t576 - 2.0 * t577 - 2.0 * p.o4x * t5 * t7 * t79
-        + 2.0 * t6 * (-p.o4x * t5 * t8 * t90 - t578) - 2.0 * p.o4x * t5 * t238;
-    let t580 = t338 - t425;
-    let t581 = t343 - t117;
-    let t582 = t6 * t581;
-    let t583 = t5 * (t313 - 2.0 * t374);
-    let t584 = p.o4x * t5 * t7 * t54;
-    let t585 = 2.0 * t208 - t274;
-    let t586 = t9 * (-t442 - p.o3y * t5 * t6 * t61);
-    let t587 = t5 * t325;
-    let t588 = t107 - t260;
-    let t589 = t369 - t121 + t7 * (t358 - t250) + t6 * t588;
-    let t590 = t1
-        * (t1
-            * (t3 * (t3 * t579 + 2.0 * t2 * (t104 - t430 + t7 * t580 + t582))
-                + 2.0 * t4 * t303 + 2.0 * t583 - 2.0 * t584 - 2.0 * t5 * t9 * t305
-                - 2.0 * t5 * t311)
-            + 2.0 * t0 * (t2 * (t4 * t320 + t5 * t585 + t586 - t587) + t3 * t589));
-    let t591 = t5 * t353;
-    let t592 = p.o5x * p.m5 * p.c5x * t7;
-    let t593 = t242 - 2.0 * t333;
-    let t594 = t7 * t593;
-    let t595 = p.o5x * p.m7 * p.c7y * t7 * t8 * t11;
-    let t596 = p.o5x * t7 * t8 * t182;
-    let t597 = 2.0 * t592 + t6 * t169 + t594 - 2.0 * p.o5x * t7 * t9 * t61 - 2.0 * t595
-        - 2.0 * t596;
-    let t598 = t6 * t160;
-    let t599 = t598 - t7 * t190;
-    let t600 = t7 * t197;
-    let t601 = t6 * t203;
-    let t602 = t9 * t599 - t600 + t601;
-    let t603 = t5 * t597 + 2.0 * t4 * t602;
-    let t604 = t5 * t603;
-    let t605 = t7 * t9 * t231;
-    let t606 = t7 * (t332 - 2.0 * t243);
-    let t607 = t604 - 2.0 * t605 + 2.0 * t6 * t229 + 2.0 * t606 - 2.0 * t7 * t236;
-    let t608 = 2.0 * t228 - t155;
-    let t609 = t6 * t267;
-    let t610 = 2.0 * t595 - 2.0 * t592 + t606 + t609 - 2.0 * p.o5x * t7 * t9 * t71
-        - 2.0 * p.o5x * t7 * t8 * t270;
-    let t611 = t5 * t610;
-    let t612 = t6 * t224;
-    let t613 = t612 - t7 * t277;
-    let t614 = t7 * t283;
-    let t615 = t6 * t258;
-    let t616 = t9 * t613 - t614 + t615;
-    let t617 = t4 * t616;
-    let t618 = p.o4x * t6 * t79;
-    let t619 = t4 * t610 + 2.0 * t5 * t602 - t7 * t254 + t618;
-    let t620 = t9 * (t612 - t7 * t321);
-    let t621 = p.o3y * p.m5 * p.c5x * t7;
-    let t622 = t4 * (t408 - p.o3y * t7 * t8 * t64 + t621);
-    let t623 = 2.0 * t168 - t220;
-    let t624 = t6 * t342 + t5 * t7 * t623 - t7 * t344;
-    let t625 = t1
-        * (t1
-            * (2.0 * t592 + t594 - 2.0 * t595 - 2.0 * t596
-                + t3 * (t3 * t607 + 2.0 * t2 * (t6 * t255 + t4 * t7 * t608 - t7 * t261))
-                + 2.0 * t5 * (t408 + t611 + 2.0 * t617 - t7 * t293) + t6 * t304
-                + 2.0 * t9 * (-t557 - p.o4x * t4 * t7 * t61)
-                + 2.0 * t4 * (p.o4x * p.m5 * p.c5x * t7 - p.o4x * t7 * t8 * t64))
-            + 2.0 * t0 * (t2 * (t615 - t614 + t5 * t619 + t620 + t622) + t3 * t624));
-    let t626 = t7 * t351;
-    let t627 = t4 * (t618 - t626);
-    let t628 = t7 * t354;
-    let t629 = t8 * t144;
-    let t630 = t188 - 2.0 * t276;
-    let t631 = t9 * t630;
-    let t632 = t629 + t631;
-    let t633 = t257 - t365;
-    let t634 = t6 * t633;
-    let t635 = t7 * t632 + 2.0 * t634;
-    let t636 = t7 * t635;
-    let t637 = t275 - 2.0 * t189;
-    let t638 = t9 * t637;
-    let t639 = p.o5x * p.m7 * p.c7y * t6 * t9 * t11;
-    let t640 = t9 * t184;
-    let t641 = t636 + 2.0 * t8 * t179 + 2.0 * t638 - 2.0 * t639 - 2.0 * t640;
-    let t642 = 2.0 * t177 - t134;
-    let t643 = t6 * t9 * t642;
-    let t644 = p.o5y * t6 * t9 * t64;
-    let t645 = t7 * t9 * t201;
-    let t646 = t8 * t193 - t245 + t643 - t644 - t645;
-    let t647 = 2.0 * t361 - 2.0 * t252 + t5 * t641 + 2.0 * t4 * t646;
-    let t648 = t5 * t647;
-    let t649 = t8 * t232;
-    let t650 = t638 + t8 * t214;
-    let t651 = t202 - t256;
-    let t652 = t6 * t651;
-    let t653 = t7 * (t7 * t650 + 2.0 * t652);
-    let t654 = t631 + t648 + t649 + 2.0 * t653 - 2.0 * t6 * t9 * t235;
-    let t655 = t7 * t651;
-    let t656 = p.o5x * t9 * t90;
-    let t657 = t205 + t6 * t632 + 2.0 * t655 - t656;
-    let t658 = t4 * t657;
-    let t659 = t9 * t642;
-    let t660 = t8 * t190 - p.o5y * t9 * t64 + t659;
-    let t661 = t5 * t660;
-    let t662 = t225 - t166;
-    let t663 = t5 * t6 * t662;
-    let t664 = t4 * t633;
-    let t665 = 2.0 * t631 + 2.0 * t639 + t653 + 2.0 * t8 * t268 - 2.0 * t9 * t272;
-    let t666 = t5 * t665;
-    let t667 = 2.0 * t143 - t172;
-    let t668 = t6 * t9 * t667;
-    let t669 = p.o5y * t6 * t9 * t90;
-    let t670 = t7 * t9 * t165;
-    let t671 = t8 * t280 - t335 + t668 - t669 - t670;
-    let t672 = t4 * t671;
-    let t673 = t6 * (t318 - t376);
-    let t674 = t6 * (t210 - t296);
-    let t675 = t339 - t291 + t4 * t665 + 2.0 * t5 * t646 + t674;
-    let t676 = t8 * t322;
-    let t677 = t4 * t9 * t324;
-    let t678 = t286 + t6 * t650 + 2.0 * t7 * t633 - p.o5x * t9 * t64;
-    let t679 = t7 * (t377 - t317 + t5 * t678 + t4 * t660) + t4 * t6 * t662 + t5 * t651;
-    let t680 = t1
-        * (t1
-            * (t636 + 2.0 * t638 - 2.0 * t639 - 2.0 * t640
-                + t3
-                    * (t3 * t654
-                        + 2.0 * t2 * (t7 * (t210 - t296 + t658 + t661) + t663 + t664))
-                + 2.0 * t5 * (t251 - t362 + t666 + 2.0 * t672 + t673) + 2.0 * t8 * t306
-                - 2.0 * t4 * t9 * t307)
-            + 2.0 * t0
-                * (t2 * (t668 - t335 - t669 - t670 + t5 * t675 + t676 - t677)
-                    + t3 * t679));
-    let t681 = p.o4x * t6 * t9 * t90;
-    let t682 = p.o4x * t4 * t6 * t9 * t90;
-    let t683 = p.o5x * t6 * t9 * t90;
-    let t684 = t10 * t130;
-    let t685 = t11 * (t221 - 2.0 * t157);
-    let t686 = p.o7x * p.m7 * p.c7x * t11;
-    let t687 = t684 + t685 + 2.0 * t686;
-    let t688 = t9 * t687;
-    let t689 = t162 - t200;
-    let t690 = t8 * t689;
-    let t691 = t688 + 2.0 * t690;
-    let t692 = t9 * t691;
-    let t693 = t10 * t149;
-    let t694 = t11 * (t156 - 2.0 * t222);
-    let t695 = t692 - 2.0 * t686 + 2.0 * t693 + 2.0 * t694;
-    let t696 = t7 * t695;
-    let t697 = t11 * (2.0 * t128 - t146);
-    let t698 = t37 + t10 * t159 + t697;
-    let t699 = t173 - t140;
-    let t700 = t8 * t698 + t9 * t699;
-    let t701 = t6 * t700;
-    let t702 = t10 * t170;
-    let t703 = t694 - 2.0 * t686 + t702;
-    let t704 = t9 * t703;
-    let t705 = t199 - t164;
-    let t706 = t8 * t705;
-    let t707 = p.o5y * p.m7 * t48;
-    let t708 = t10 * t180;
-    let t709 = p.o5x * p.m7 * p.c7x * t6 * t8 * t11;
-    let t710 = t685 + 2.0 * t686 + t7 * (2.0 * t510 + t696 + 2.0 * t701)
-        + 2.0 * t9 * (t704 + 2.0 * t706 + t707) + t708 + 2.0 * t709;
-    let t711 = t9 * t705;
-    let t712 = t8 * t687 + 2.0 * t711;
-    let t713 = t6 * t712;
-    let t714 = t7 * t698;
-    let t715 = p.o5y * p.m7 * t8 * t66;
-    let t716 = t162 - t200 + t715;
-    let t717 = t6 * t716;
-    let t718 = t137 - t175;
-    let t719 = t8 * t718;
-    let t720 = t7 * (t498 + t719);
-    let t721 = t9 * (t562 + t713 + t714) + t717 + t720;
-    let t722 = p.o4x * p.m7 * t9 * t66;
-    let t723 = t5 * t710 + 2.0 * t4 * t721 + 2.0 * t722;
-    let t724 = t5 * t723;
-    let t725 = p.o4x * p.m7 * t4 * t513;
-    let t726 = t704 + 2.0 * t706;
-    let t727 = t9 * t726;
-    let t728 = t10 * t215;
-    let t729 = 2.0 * t685 + 2.0 * t686 + t727 + 2.0 * t728;
-    let t730 = t7 * t729;
-    let t731 = t11 * (2.0 * t148 - t125);
-    let t732 = t10 * t223 - t37 + t731;
-    let t733 = t8 * t732;
-    let t734 = t9 * t718;
-    let t735 = t733 + t734;
-    let t736 = t6 * t735;
-    let t737 = p.o4x * p.m7 * t4 * t48;
-    let t738 = t692 - 2.0 * t686 + 2.0 * t693 + 2.0 * t694 + t724
-        + 2.0 * t7 * (t565 + t725 + t730 + 2.0 * t736) + 2.0 * t6 * t8 * (t506 + t737);
-    let t739 = t7 * t735;
-    let t740 = p.o5x * p.m7 * t8 * t48;
-    let t741 = t6 * t695 + 2.0 * t739 + t740;
-    let t742 = t4 * t741;
-    let t743 = t9 * t712;
-    let t744 = t162 - t200 + t715 + t743;
-    let t745 = t5 * t744;
-    let t746 = p.o5x * p.m7 * t4 * t123;
-    let t747 = t9 * t732;
-    let t748 = t8 * t699;
-    let t749 = t526 + t747 + t748;
-    let t750 = t5 * t749;
-    let t751 = p.o4x * p.m7 * t123 + t746 + t750;
-    let t752 = t4 * t700;
-    let t753 = t7 * (2.0 * t565 + t730 + 2.0 * t736);
-    let t754 = p.o5y * p.m7 * t66;
-    let t755 = t694 - 2.0 * t686 - 2.0 * t709 + t753
-        + 2.0 * t9 * (t688 + 2.0 * t690 + t754) + t10 * t269;
-    let t756 = t5 * t755;
-    let t757 = t9 * t689;
-    let t758 = t8 * t703 + 2.0 * t757;
-    let t759 = t6 * t758;
-    let t760 = t7 * t732;
-    let t761 = p.o5y * p.m7 * t8 * t48;
-    let t762 = t6 * (t199 - t164 + t761);
-    let t763 = t7 * (t526 + t748);
-    let t764 = t9 * (t506 + t759 + t760) + t762 + t763;
-    let t765 = t4 * t764;
-    let t766 = p.o3y * p.m7 * t6 * t8 * t66;
-    let t767 = p.o3y * p.m7 * t7 * t123;
-    let t768 = p.o4x * p.m7 * t9 * t48;
-    let t769 = p.o4x * p.m7 * t4 * t123;
-    let t770 = p.o4x * p.m7 * t6 * t8 * t66;
-    let t771 = p.o4x * p.m7 * t6 * t8 * t48;
-    let t772 = p.o4x * p.m7 * t7 * t513;
-    let t773 = p.o3y * p.m7 * t9 * t48;
-    let t774 = t4 * t755 + 2.0 * t5 * t721 + t771 + t772 + t773;
-    let t775 = t9 * (t506 + t737 + t759 + t760);
-    let t776 = t4 * (t766 + t767);
-    let t777 = t6 * t729 + 2.0 * t7 * t700 + p.o5x * p.m7 * t8 * t66;
-    let t778 = p.o3y * p.m7 * t123 + p.o5x * p.m7 * t5 * t513 + t4 * t749;
-    let t779 = t7 * (t569 + t5 * t777 + t4 * t744) + t6 * t778 + t5 * t735;
-    let t780 = t1
-        * (t1
-            * (t685 + 2.0 * t686 + t708 + 2.0 * t709
-                + t3
-                    * (t3 * t738
-                        + 2.0 * t2 * (t7 * (t536 + t742 + t745) + t6 * t751 + t752))
-                + 2.0 * t5 * (t756 + 2.0 * t765 + t766 + t767 + t768)
-                + t7 * (2.0 * t510 + t696 + 2.0 * t701 + 2.0 * t769)
-                + 2.0 * t9 * (t704 + 2.0 * t706 + t707 + p.o3y * p.m7 * t4 * t66)
-                + 2.0 * p.o4x * p.m7 * t4 * t6 * t8 * t66)
-            + 2.0 * t0 * (t2 * (t762 + t763 + t5 * t774 + t775 + t776) + t3 * t779));
-    let t781 = t4 * (t771 + t772);
-    let t782 = p.o5x * p.m7 * t6 * t8 * t48;
-    let t783 = p.o5x * p.m7 * t7 * t513;
-    let t784 = p.o7x * p.m7 * (-2.0 * t46 - 2.0 * t47);
-    let t785 = t2 * (t1 * t372 + t0 * t387);
-    let t786 = t1 * t3 * (2.0 * t543 - t241);
-    let t787 = t7 * (-t0 * t3 * t9 * t391 - t0 * t3 * t400);
-    let t788 = t0 * t3 * t6 * t344;
-    let t789 = t0 * t3 * t347;
-    let t790 = t426 - t337;
-    let t791 = t6 * (t428 - t100);
-    let t792 = t118 - t346 + t7 * t790 + t791;
-    let t793 = p.o4x * t5 * t64;
-    let t794 = t4 * t379 + t5 * (2.0 * t289 - t187)
-        + t9 * (-p.o3y * t5 * t6 * t71 - t793) - t5 * t386;
-    let t795 = t3 * (t1 * (t2 * t579 + 2.0 * t3 * t792) + t0 * t794);
-    let t796 = t7
-        * (t9 * (t0 * t2 * (t4 * t389 - t393) + t1 * (t390 - t5 * t392))
-            + t0 * t2 * (t4 * t397 - t403) + t1 * (t398 - t5 * t402));
-    let t797 = t6 * (t0 * t2 * t588 + t1 * t581);
-    let t798 = t0 * t2 * (t369 - t121);
-    let t799 = t1 * (t104 - t430);
-    let t800 = t6 * t364 + t4 * t7 * t623 - t7 * t368;
-    let t801 = p.o3y * t6 * t79;
-    let t802 = t601 - t600
-        + t5 * (t4 * t597 + 2.0 * t5 * t616 - t7 * t363 + p.o4x * t6 * t54)
-        + t9 * (t598 - t7 * t380) + t4 * (t801 - t621 - p.o3y * t7 * t8 * t90);
-    let t803 = t3 * (t1 * (t2 * t607 + 2.0 * t3 * t800) + t0 * t802);
-    let t804 = t6 * (t9 * t395 + t0 * t2 * t400 + t1 * t404);
-    let t805 = t6 * t8 * t160;
-    let t806 = t7
-        * (t9
-            * (t0 * t2 * t5 * (2.0 * t6 * t165 - t7 * t214)
-                + t1 * t4 * (2.0 * t6 * t201 - t7 * t144))
-            + t0 * t2 * t5 * (2.0 * t805 - t7 * t218 + 2.0 * t6 * t51)
-            + t1 * t4 * (2.0 * t6 * t8 * t224 - t7 * t153 + 2.0 * t6 * t78));
-    let t807 = t7 * (t0 * t2 * t344 + t1 * t261);
-    let t808 = t4 * t678;
-    let t809 = t8 * t277 - p.o5y * t9 * t90 + t9 * t667;
-    let t810 = t5 * t809;
-    let t811 = t161 - t226;
-    let t812 = t5 * t6 * t811;
-    let t813 = t4 * t651;
-    let t814 = t7 * (t297 - t209 + t808 + t810) + t812 + t813;
-    let t815 = t6 * (t297 - t209);
-    let t816 = t643 - t245 - t644 - t645
-        + t5 * (t290 - t340 + t4 * t641 + 2.0 * t5 * t671 + t815) + t8 * t383
-        - t4 * t9 * t384;
-    let t817 = t3 * (t1 * (t2 * t654 + 2.0 * t3 * t814) + t0 * t816);
-    let t818 = t7
-        * (t8 * t395
-            + t9
-                * (t0 * t2 * (t5 * t6 * t637 + t4 * t642)
-                    + t1 * (t4 * t6 * t630 + t5 * t642))
-            + t0 * t2 * (-t317 - t5 * t9 * t396 - p.o5y * t4 * t9 * t64)
-            + t1 * (-t296 - t4 * t9 * t401 - p.o5y * t5 * t9 * t64));
-    let t819 = t6 * (t0 * t2 * t4 * t662 + t1 * t5 * t662);
-    let t820 = t0 * t2 * t5 * t651;
-    let t821 = t1 * t4 * t633;
-    let t822 = t4 * t777;
-    let t823 = t199 - t164 + t761 + t9 * t758;
-    let t824 = t5 * t823;
-    let t825 = p.o5x * p.m7 * t4 * t513;
-    let t826 = t9 * t698;
-    let t827 = t498 + t719 + t826;
-    let t828 = t5 * t827;
-    let t829 = t4 * t735;
-    let t830 = t7 * (t822 + t824 + p.o4x * p.m7 * t8 * t66)
-        + t6 * (p.o4x * p.m7 * t513 + t825 + t828) + t829;
-    let t831 = p.o4x * p.m7 * t7 * t123;
-    let t832 = p.o3y * p.m7 * t9 * t66;
-    let t833 = p.o4x * p.m7 * t4 * t66;
-    let t834 = p.o3y * p.m7 * t6 * t8 * t48;
-    let t835 = p.o3y * p.m7 * t7 * t513;
-    let t836 = t717 + t720 + t5 * (t770 + t4 * t710 + 2.0 * t5 * t764 + t831 + t832)
-        + t9 * (t562 + t713 + t714 + t833) + t4 * (t834 + t835);
-    let t837 = t3 * (t1 * (t2 * t738 + 2.0 * t3 * t830) + t0 * t836);
-    let t838 = t7
-        * (t9
-            * (t0 * t2 * (t5 * (t6 * t726 + 2.0 * t7 * t699) + t4 * t712)
-                + t1 * (t4 * (t6 * t691 + 2.0 * t7 * t718) + t5 * t712))
-            + t0 * t2
-                * (t569
-                    + t5
-                        * (t6 * (2.0 * t685 + 2.0 * t686 + 2.0 * t728)
-                            + t8 * (t562 + 2.0 * t714)) + t4 * t716)
-            + t1
-                * (t536
-                    + t4
-                        * (t6 * (2.0 * t693 - 2.0 * t686 + 2.0 * t694)
-                            + t8 * (t506 + 2.0 * t760)) + t5 * t716));
-    let t839 = t6 * (t0 * t2 * t778 + t1 * t751);
-    let t840 = t0 * t2 * t5 * t735;
-    let t841 = t1 * t4 * t700;
-    let t842 = t5 * (t0 * t406 - t1 * t213);
-    let t843 = t0 * (t2 * t330 + t3 * t409);
-    let t844 = t1
-        * (p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz + p.m3 * (t13 + t14) + t233
-            + 2.0 * t4 * t353 + 2.0 * t355 + 2.0 * t356
-            + p.m7 * (t35 + t36 + t95 + t98 + t106) + p.m5 * (t24 + t25 + t95 + t98)
-            + p.m6 * (t31 + t42 + t95 + t98) + p.m4 * (t22 + t83 + t98));
-    let t845 = t4 * (t1 * t406 + t0 * t213);
-    let t846 = t5 * (t1 * t2 * t585 + t0 * t575);
-    let t847 = t1 * (t2 * (t586 - t587) - t3 * t5 * t407);
-    let t848 = t0 * (-2.0 * t577 - 2.0 * t591);
-    let t849 = t5 * (t1 * (t2 * t619 + t3 * (t6 * t336 - t356 + t7 * t623)) + t0 * t603);
-    let t850 = t1
-        * (t2 * (t615 - t614 + t620 + t622)
-            + t3 * (t415 - t295 + t4 * (t6 * t249 - t7 * t259)));
-    let t851 = t0 * (2.0 * t113 - 2.0 * t605 + 2.0 * t627 - 2.0 * t628);
-    let t852 = t5 * (t1 * (t2 * t675 + t3 * (t202 - t256 + t7 * t678)) + t0 * t647);
-    let t853 = t6 * t662;
-    let t854 = t377 - t317;
-    let t855 = t1
-        * (t2 * (t668 - t335 - t669 - t670 + t676 - t677)
-            + t3 * (t4 * (t7 * t660 + t853) + t7 * t854));
-    let t856 = t0 * (t631 + t649 - 2.0 * t682 - 2.0 * t683);
-    let t857 = t5
-        * (t1 * (t2 * t774 + t3 * (t566 + t733 + t734 + t7 * t777)) + t0 * t723);
-    let t858 = t1
-        * (t2 * (t762 + t763 + t775 + t776)
-            + t3 * (t568 + t570 + t4 * (t7 * t744 + t6 * t749)));
-    let t859 = t0 * (t692 + 2.0 * t781 + 2.0 * t782 + 2.0 * t783 + t784);
-    let t860 = t0 * (t7 * t413 + t422 + t2 * t424);
-    let t861 = t1 * (t118 + t7 * t427 + t6 * t429 + t430);
-    let t862 = t1 * (t2 * t421 + t7 * (t546 - t3 * t410) - t3 * t424);
-    let t863 = p.o3y * t4 * t79 - t447;
-    let t864 = t4 * t416 - t5 * t414;
-    let t865 = t263 - t116 + t7 * (t248 - t360) + t6 * (t85 - t367);
-    let t866 = -2.0 * t595 - t4 * t7 * t363 - t5 * t7 * t341 - 2.0 * t7 * t418;
-    let t867 = t1
-        * (t6 * t413 + t7 * (t2 * t4 * t623 + t3 * t593) + t3 * t866 - t2 * t7 * t423);
-    let t868 = t6 * t427;
-    let t869 = t5 * t7 * t608;
-    let t870 = t7 * t429;
-    let t871 = t0 * (t868 + t869 - t870);
-    let t872 = p.o5y * t8 * t182;
-    let t873 = p.o5y * t9 * t71;
-    let t874 = t4 * (t339 - t291 + t815) + t5 * (t251 - t362 + t6 * t854)
-        + 2.0 * p.m7 * p.c7y * t11 * (t29 - t28) + 2.0 * t6 * (t286 - p.o5x * t9 * t182)
-        + 2.0 * t872 - 2.0 * t873;
-    let t875 = t1
-        * (t7 * (t2 * (t808 + t810) + t3 * t635) + t3 * t874 + t2 * (t812 + t813));
-    let t876 = t7 * (t5 * t657 + t4 * t809);
-    let t877 = t4 * t6 * t811;
-    let t878 = t5 * t633;
-    let t879 = t0 * (t876 + t877 + t878);
-    let t880 = 2.0 * t510 + t696 + 2.0 * t701 + t769 + p.o3y * p.m7 * t5 * t513;
-    let t881 = p.o5y * p.m7 * p.c7x * t9 * t11;
-    let t882 = t685 + 2.0 * t686 + 2.0 * t709 + t4 * (t770 + t773) + t5 * (t768 + t834)
-        + t10 * t417 + 2.0 * t881;
-    let t883 = t1
-        * (t7 * (t2 * (t822 + t824) + t3 * t880) + t3 * t882
-            + t2 * (t829 + t6 * (t825 + t828)));
-    let t884 = t7 * (t5 * t741 + t4 * t823);
-    let t885 = t6 * (p.o5x * p.m7 * t5 * t123 + t4 * t827);
-    let t886 = t5 * t700;
-    let t887 = t0 * (t884 + t885 + t886);
-    let t888 = t0 * (t2 * t439 + t450);
-    let t889 = t1 * (t316 + t352 + t9 * t454 + t456 + t457);
-    let t890 = t1 * (t2 * t449 - t3 * t439);
-    let t891 = t234 - t478;
-    let t892 = t7 * (p.m5 * p.c5x * t17 + t9 * (t230 - t481) + t8 * t891)
-        + t6 * (t94 - t544);
-    let t893 = t1 * (t2 * (t457 + t9 * (t453 - t5 * t431) - t5 * t435) + t3 * t892);
-    let t894 = t9 * (t548 - t433);
-    let t895 = t0 * (t551 - t437 + t894);
-    let t896 = t113 - t628;
-    let t897 = t6 * t445 - t7 * t448;
-    let t898 = t601 - t600;
-    let t899 = t618 - t626 + t9 * (t5 * t599 - p.o4x * t7 * t71 - p.o5x * t4 * t7 * t71)
-        + t5 * t898 + t4 * t896;
-    let t900 = t853 + t7 * (t659 - t474 + t8 * t440);
-    let t901 = t1
-        * (t2
-            * (t8 * t434 + t9 * (t4 * t6 * t667 + t5 * t630) + t4 * (-t669 - t670)
-                - p.o5x * t5 * t6 * t9 * t90 - p.o3y * t6 * t9 * t64) + t3 * t900);
-    let t902 = t8 * t454;
-    let t903 = t9 * (t5 * t6 * t642 + t4 * t630);
-    let t904 = -t644 - t645;
-    let t905 = t5 * t904;
-    let t906 = p.o5x * t4 * t6 * t9 * t90;
-    let t907 = t0 * (t902 - t681 + t903 + t905 - t906);
-    let t908 = t782 + t783 + t784;
-    let t909 = t754 + p.o3y * p.m7 * t4 * t48 + p.o4x * p.m7 * t5 * t48;
-    let t910 = t7 * (t162 - t200 + t743 + t8 * t909)
-        + t6
-            * (t526 + t747 + t748 + p.o3y * p.m7 * t4 * t123 + p.o4x * p.m7 * t5 * t123);
-    let t911 = t1
-        * (t2
-            * (t766 + t767 + t9 * (t4 * (t759 + t760) + t5 * t691) + t4 * (t762 + t763)
-                + t5 * t908) + t3 * t910);
-    let t912 = t713 + t714;
-    let t913 = t9 * (t5 * t912 + t4 * t691);
-    let t914 = t717 + t720;
-    let t915 = t5 * t914;
-    let t916 = t4 * t908;
-    let t917 = t0 * (t771 + t772 + t913 + t915 + t916);
-    let t918 = t0 * (t2 * t473 + t484);
-    let t919 = t1 * (t490 + t491 + t7 * t492);
-    let t920 = t1 * (t2 * t483 - t3 * t473);
-    let t921 = t6 * (t9 * t891 + t8 * (t480 - p.o3y * t5 * t61)) + t8 * (t441 - t793)
-        + t9 * (t108 - t475);
-    let t922 = t1 * (t2 * (t491 - t5 * t464) + t3 * t921);
-    let t923 = t0 * (t554 - t471);
-    let t924 = p.o5x * p.m7 * p.c7y * t6 * t11;
-    let t925 = t9 * (t183 + t924) + p.o5x * t6 * t8 * t71;
-    let t926 = t805 - t7 * t477 + t6 * t9 * t165;
-    let t927 = t1
-        * (t2 * (t4 * (t6 * t461 - t7 * t462) + t5 * t925 + t6 * t472) + t3 * t926);
-    let t928 = t6 * t486 - t7 * t488;
-    let t929 = t5 * t928;
-    let t930 = t4 * t925;
-    let t931 = t6 * t492;
-    let t932 = t0 * (t929 + t930 + t931);
-    let t933 = p.o5y * p.m7 * p.c7y * t8 * t11;
-    let t934 = t8 * t468 - t9 * t469;
-    let t935 = t6 * (t444 - t9 * t476) - t9 * t479 + t8 * t482;
-    let t936 = p.o5y * t8 * t270;
-    let t937 = p.o5y * t9 * t61;
-    let t938 = t936 - t933 - t937;
-    let t939 = t634 + t7 * t938;
-    let t940 = t5 * t939 + t4 * t934 + t7 * (t361 - t252);
-    let t941 = p.o5x * p.m7 * p.c7x * t7 * t11;
-    let t942 = t719 + t9 * (t37 + t697 + t10 * t467 + t941);
-    let t943 = p.o3y * p.m7 * t7 * t9 * t48;
-    let t944 = t6 * (t684 + t685 + 2.0 * t686 + t9 * t909)
-        + t8 * (t562 + t714 + t833 + p.o3y * p.m7 * t5 * t48) + t7 * t9 * t699;
-    let t945 = t1
-        * (t2
-            * (t4 * (t736 + t7 * (t685 + 2.0 * t686 + t881 + t10 * t458)) + t5 * t942
-                + t943) + t3 * t944);
-    let t946 = t694 - 2.0 * t686 - t881 + t10 * t485;
-    let t947 = t701 + t7 * t946;
-    let t948 = t5 * t947;
-    let t949 = t4 * t942;
-    let t950 = p.o4x * p.m7 * t7 * t9 * t66;
-    let t951 = t0 * (t948 + t949 + t950);
-    let t952 = t0 * (t2 * t514 + t522);
-    let t953 = t1
-        * (t534 + t535 + p.o4x * p.m7 * t6 * t123 + p.o4x * p.m7 * t7 * t8 * t48);
-    let t954 = t1 * (t2 * t521 - t3 * t514);
-    let t955 = t7 * (p.m7 * p.c7x * t10 * (t15 - t16) + p.m7 * p.c7y * t11 * t17)
-        + t6 * t8 * (p.m7 * p.c7y * t10 * t17 + p.m7 * p.c7x * t11 * t17)
-        + t9 * (p.m7 * p.c7y * t10 * t20 + p.m7 * p.c7x * t11 * t20);
-    let t956 = t1 * (t2 * (t535 - t5 * t505) + t3 * t955);
-    let t957 = t0 * (t561 - t512);
-    let t958 = p.o5x * p.m7 * t7 * t123;
-    let t959 = t782 - t958;
-    let t960 = t6 * t517 - t7 * t519;
-    let t961 = t1
-        * (t2 * (t766 - t835 + t4 * (t6 * t504 - t7 * t499) + t5 * t959) + t3 * t960);
-    let t962 = t6 * t531 - t7 * t527;
-    let t963 = t5 * t962;
-    let t964 = t4 * t959;
-    let t965 = t0 * (t771 - t831 + t963 + t964);
-    let t966 = t8 * t494 - t564;
-    let t967 = p.o5y * p.m7 * p.c7y * t9 * t10;
-    let t968 = t525 - t9 * t507;
-    let t969 = p.o3y * p.m7 * t7 * t9 * t66;
-    let t970 = t7
-        * (t10 * (p.o7x * p.m7 * p.c7x * t8 - t9 * t163)
-            + t11 * (-t9 * t174 - p.o7x * p.m7 * p.c7y * t8) + t8 * t39) - t6 * t9 * t518
-        + t8 * t520;
-    let t971 = t1
-        * (t2 * (t4 * (t6 * t966 + t7 * (t881 + t967)) + t5 * t968 - t969) + t3 * t970);
-    let t972 = -t881 - t967;
-    let t973 = t6 * (t8 * t524 - t509) + t7 * t972;
-    let t974 = t5 * t973;
-    let t975 = t4 * t968;
-    let t976 = p.o4x * p.m7 * t7 * t9 * t48;
-    let t977 = t0 * (t974 + t975 - t976);
-    let t978 = t690 + t754 + p.o7x * p.m7 * t9 * t66;
-    let t979 = t711 + t8 * (t958 + p.o7x * p.m7 * t66) + p.o5x * p.m7 * t6 * t66;
-    let t980 = t7 * (t10 * t516 - t11 * t515)
-        + t6
-            * (t137 - t175
-                + t8 * (p.m7 * p.c7x * t10 * t114 - p.m7 * p.c7y * t11 * t114))
-        + t9 * (p.m7 * p.c7x * t10 * t120 - p.m7 * p.c7y * t11 * t120);
-    let t981 = t10 * t530 - t11 * t529;
-    let t982 = t6 * (t706 + t707 + p.o7x * p.m7 * t9 * t48) + t7 * t981;
-    let t983 = p.o4x * p.m7 * t6 * t66 + t5 * t982 + t4 * t979
-        + p.o4x * p.m7 * t7 * t8 * t123;
-    let t984 = t2 * (t3 * t542 + 2.0 * t543);
-    let t985 = t3 * (t2 * t542 - 2.0 * t371);
-    let t986 = t3
-        * (t3
-            * (t583 - 2.0 * t584 + t4 * t537 - 2.0 * p.o4x * t5 * t6 * t9 * t61
-                + 2.0 * t6 * (t578 - p.o4x * t5 * t8 * t64) - 2.0 * p.o4x * t5 * t301)
-            + 2.0 * t2 * t792);
-    let t987 = t7 * (2.0 * t446 - 2.0 * p.o4x * t5 * t79);
-    let t988 = t5 * (t239 + t308 + t315 + t376 + t377);
-    let t989 = t4 * (t209 + t210 + t212 + t294 + t302);
-    let t990 = t3
-        * (t3
-            * (2.0 * t594 + t5 * (t611 + 2.0 * t617) + 2.0 * t6 * t538
-                - 2.0 * t7 * t9 * t539 - 2.0 * t7 * t541) + 2.0 * t2 * t800);
-    let t991 = t6 * (2.0 * t80 + 2.0 * t81 + t220 + 2.0 * t228 + 2.0 * t544);
-    let t992 = t4 * t7 * t254;
-    let t993 = t5 * t7 * t293;
-    let t994 = t7 * (t245 + t246 + p.o5x * t8 * t270);
-    let t995 = t3
-        * (t3
-            * (2.0 * t636 + t638 + t5 * (2.0 * t251 - 2.0 * t362 + t666 + 2.0 * t672)
-                + t8 * t540 - 2.0 * t6 * t9 * t382) + 2.0 * t2 * t814);
-    let t996 = t4 * (t290 - t340 + t674);
-    let t997 = t5 * (t361 - t252 + t673);
-    let t998 = p.m7 * p.c7y * t11 * (t28 - t29);
-    let t999 = t6 * (t205 - p.o5x * t9 * t270);
-    let t1000 = t3
-        * (t3
-            * (2.0 * t685 + 2.0 * t686 + t727 + 2.0 * t728
-                + t5 * (t756 + 2.0 * t765 + 2.0 * t768)
-                + 2.0 * t7 * (t510 + t696 + 2.0 * t701 + t769)
-                + 2.0 * t6 * t8 * (t562 + t833)) + 2.0 * t2 * t830);
-    let t1001 = t7
-        * (2.0 * t565 + 2.0 * t725 + t730 + 2.0 * t736 + 2.0 * p.o3y * p.m7 * t5 * t123);
-    let t1002 = t4 * (t771 + t832);
-    let t1003 = t5 * (t722 + t766);
-    let t1004 = t10 * (t146 + 2.0 * t148 + 2.0 * p.m7 * p.c7y * (-p.o7x - t26 - t27));
-    let t1005 = t3 * t794;
-    let t1006 = t2 * t589;
-    let t1007 = t3 * t802;
-    let t1008 = t2 * t624;
-    let t1009 = t3 * t816;
-    let t1010 = t2 * t679;
-    let t1011 = t3 * t836;
-    let t1012 = t2 * t779;
-    let t1013 = t7 * (t2 * t545 - t412);
-    let t1014 = t2 * (t121 + t263 + t6 * t547);
-    let t1015 = t6 * (t3 * t545 + t546);
-    let t1016 = t7 * (t3 * t4 * t608 + t2 * t593);
-    let t1017 = t2 * t866;
-    let t1018 = t3 * t7 * t547;
-    let t1019 = t7 * (t3 * (t658 + t661) + t2 * t635);
-    let t1020 = t2 * t874;
-    let t1021 = t3 * (t663 + t664);
-    let t1022 = t7 * (t3 * (t742 + t745) + t2 * t880);
-    let t1023 = t2 * t882;
-    let t1024 = t3 * (t752 + t6 * (t746 + t750));
-    let t1025 = t2 * (t385 + t9 * t550 + t551 + t5 * t553 + t6 * t399);
-    let t1026 = t3 * (t9 * (t4 * t549 - t452) - t456 + t4 * t553);
-    let t1027 = t2 * t892;
-    let t1028 = t3
-        * (t8 * t550 + t9 * (t4 * t6 * t642 + t5 * t637) + t4 * t904
-            - p.o5x * t5 * t6 * t9 * t64 - p.o3y * t6 * t9 * t90);
-    let t1029 = t2 * t900;
-    let t1030 = p.o5x * p.m7 * t6 * t8 * t66;
-    let t1031 = t3
-        * (t834 + t835 + t9 * (t4 * t912 + t5 * t726) + t4 * t914
-            + t5 * (t958 + t1030 + p.o7x * p.m7 * (2.0 * t46 + 2.0 * t47)));
-    let t1032 = t2 * t910;
-    let t1033 = t2 * (t554 + t5 * t559 + t7 * t560);
-    let t1034 = t2 * t921;
-    let t1035 = t3 * (t4 * t559 - t490);
-    let t1036 = t2 * t926;
-    let t1037 = t3
-        * (t4 * t928 + t5 * (t9 * (t271 - t924) + p.o5x * t6 * t8 * t61) + t6 * t560);
-    let t1038 = t2 * t944;
-    let t1039 = t3
-        * (t969 + t4 * t947 + t5 * (t748 + t9 * (t731 - t37 - t941 + t10 * t555)));
-    let t1040 = t2 * (t561 + t5 * t567 + t568 + t570);
-    let t1041 = t3 * (t4 * t567 - t534);
-    let t1042 = t2 * t955;
-    let t1043 = t3 * (t834 - t767 + t4 * t962 + t5 * (t1030 - t783));
-    let t1044 = t2 * t960;
-    let t1045 = t3 * (t4 * t973 - t943 + t5 * (t497 - t9 * t563));
-    let t1046 = t2 * t970;
-    let t1047 = t7 * t809;
-    let t1048 = t6 * t811;
-    let t1049 = t7 * t823;
-    let t1050 = t6 * t827;
-    let t1051 = t6 * t946;
-    let t1052 = t7 * t966;
-    let t1053 = t6 * t972;
-    let t1054 = 0.5 * t571 + 0.5 * t572;
-    let t1055 = 0.5 * t574 + 0.5 * t576 - t577 + 0.5 * t590 - t591;
-    let t1056 = t113 + 0.5 * t604 - t605 + 0.5 * t625 + t627 - t628;
-    let t1057 = 0.5 * t631 + 0.5 * t648 + 0.5 * t649 + 0.5 * t680 - t682 - t683;
-    let t1058 = 0.5 * t692 + 0.5 * t724 + 0.5 * t780 + t781 + t782 + t783 + 0.5 * t784;
-    let t1059 = 0.5 * t785 + 0.5 * t786 + 0.5 * t787 - 0.5 * t788 - 0.5 * t789
-        + 0.5 * t842 + 0.5 * t843 - 0.5 * t844;
-    let t1060 = 0.5 * t795 + 0.5 * t796 + 0.5 * t797 + 0.5 * t798 + 0.5 * t799
-        + 0.5 * t860 - 0.5 * t861;
-    let t1061 = 0.5 * t803 + 0.5 * t804 + 0.5 * t806 - 0.5 * t807 + 0.5 * t888
-        - 0.5 * t889;
-    let t1062 = 0.5 * t817 + 0.5 * t818 + 0.5 * t819 + 0.5 * t820 + 0.5 * t821
-        + 0.5 * t918 - 0.5 * t919;
-    let t1063 = 0.5 * t837 + 0.5 * t838 + 0.5 * t839 + 0.5 * t840 + 0.5 * t841
-        + 0.5 * t952 - 0.5 * t953;
-    let t1064 = dq1 * t1 * t573;
-    let t1065 = 0.5 * t845 + 0.5 * t846 + 0.5 * t847 + 0.5 * t848 + 0.5 * t862;
-    let t1066 = 0.5 * t849 + 0.5 * t850 + 0.5 * t851 + 0.5 * t890;
-    let t1067 = 0.5 * t852 + 0.5 * t855 + 0.5 * t856 + 0.5 * t920;
-    let t1068 = 0.5 * t857 + 0.5 * t858 + 0.5 * t859 + 0.5 * t954;
-    let t1069 = 0.5 * t867 + 0.5 * t871 + 0.5 * t893 + 0.5 * t895;
-    let t1070 = 0.5 * t875 + 0.5 * t879 + 0.5 * t922 + 0.5 * t923;
-    let t1071 = 0.5 * t883 + 0.5 * t887 + 0.5 * t956 + 0.5 * t957;
-    let t1072 = 0.5 * t901 + 0.5 * t907 + 0.5 * t927 + 0.5 * t932;
-    let t1073 = 0.5 * t911 + 0.5 * t917 + 0.5 * t961 + 0.5 * t965;
-    let t1074 = 0.5 * t945 + 0.5 * t951 + 0.5 * t971 + 0.5 * t977;
-    let t1075 = 0.5 * t785 + 0.5 * t786 + 0.5 * t787 - 0.5 * t788 - 0.5 * t789
-        - 0.5 * t842 - 0.5 * t843 + 0.5 * t844;
-    let t1076 = 0.5 * t795 + 0.5 * t796 + 0.5 * t797 + 0.5 * t798 + 0.5 * t799
-        - 0.5 * t860 + 0.5 * t861;
-    let t1077 = 0.5 * t803 + 0.5 * t804 + 0.5 * t806 - 0.5 * t807 - 0.5 * t888
-        + 0.5 * t889;
-    let t1078 = 0.5 * t817 + 0.5 * t818 + 0.5 * t819 + 0.5 * t820 + 0.5 * t821
-        - 0.5 * t918 + 0.5 * t919;
-    let t1079 = 0.5 * t837 + 0.5 * t838 + 0.5 * t839 + 0.5 * t840 + 0.5 * t841
-        - 0.5 * t952 + 0.5 * t953;
-    let t1080 = 0.5 * t984 + 0.5 * t985;
-    let t1081 = 0.5 * t986 + 0.5 * t987 - t988 + t989;
-    let t1082 = t595 + 0.5 * t606 + 0.5 * t990 + 0.5 * t991 - t992 - t993 - t994;
-    let t1083 = 0.5 * t653 + t936 - t937 + 0.5 * t995 + t996 + t997 + t998 + t999;
-    let t1084 = 0.5 * t694 - t686 - t709 - t881 + 0.5 * t1000 + 0.5 * t1001 + t1002
-        + t1003 + 0.5 * t1004;
-    let t1085 = 0.5 * t1005 - 0.5 * t422 + 0.5 * t1006 + 0.5 * t1013 + 0.5 * t1014;
-    let t1086 = 0.5 * t1007 - 0.5 * t450 + 0.5 * t1008 + 0.5 * t1025;
-    let t1087 = 0.5 * t1009 - 0.5 * t484 + 0.5 * t1010 + 0.5 * t1033;
-    let t1088 = 0.5 * t1011 - 0.5 * t522 + 0.5 * t1012 + 0.5 * t1040;
-    let t1089 = 0.5 * t1015 + 0.5 * t1016 + 0.5 * t1017 - 0.5 * t1018 + 0.5 * t1026
-        + 0.5 * t1027;
-    let t1090 = 0.5 * t1019 + 0.5 * t1020 + 0.5 * t1021 + 0.5 * t1034 + 0.5 * t1035;
-    let t1091 = 0.5 * t1022 + 0.5 * t1023 + 0.5 * t1024 + 0.5 * t1041 + 0.5 * t1042;
-    let t1092 = 0.5 * t1028 + 0.5 * t1029 + 0.5 * t1036 + 0.5 * t1037;
-    let t1093 = 0.5 * t1031 + 0.5 * t1032 + 0.5 * t1043 + 0.5 * t1044;
-    let t1094 = 0.5 * t1038 + 0.5 * t1039 + 0.5 * t1045 + 0.5 * t1046;
-    let t1095 = 0.5 * t788 - 0.5 * t785 - 0.5 * t786 - 0.5 * t787 + 0.5 * t789
-        + 0.5 * t842 + 0.5 * t843 - 0.5 * t844;
-    let t1096 = 0.5 * t845 + 0.5 * t846 + 0.5 * t847 + 0.5 * t848 - 0.5 * t862;
-    let t1097 = 0.5 * t849 + 0.5 * t850 + 0.5 * t851 - 0.5 * t890;
-    let t1098 = 0.5 * t852 + 0.5 * t855 + 0.5 * t856 - 0.5 * t920;
-    let t1099 = 0.5 * t857 + 0.5 * t858 + 0.5 * t859 - 0.5 * t954;
-    let t1100 = 0.5 * t422 + 0.5 * t1005 + 0.5 * t1006 - 0.5 * t1013 - 0.5 * t1014;
-    let t1101 = 0.5 * t450 + 0.5 * t1007 + 0.5 * t1008 - 0.5 * t1025;
-    let t1102 = 0.5 * t484 + 0.5 * t1009 + 0.5 * t1010 - 0.5 * t1033;
-    let t1103 = 0.5 * t522 + 0.5 * t1011 + 0.5 * t1012 - 0.5 * t1040;
-    let t1104 = 0.5 * t574 + 0.5 * t576 - t577 - t591;
-    let t1105 = t113 + 0.5 * t604 - t605 + t627 - t628;
-    let t1106 = 0.5 * t631 + 0.5 * t648 + 0.5 * t649 - t682 - t683;
-    let t1107 = 0.5 * t692 + 0.5 * t724 + t781 + t782 + t783 + 0.5 * t784;
-    let t1108 = 0.5 * t551 - 0.5 * t437 + 0.5 * t868 + 0.5 * t869 - 0.5 * t870
-        + 0.5 * t894;
-    let t1109 = 0.5 * t554 - 0.5 * t471 + 0.5 * t876 + 0.5 * t877 + 0.5 * t878;
-    let t1110 = 0.5 * t561 - 0.5 * t512 + 0.5 * t884 + 0.5 * t885 + 0.5 * t886;
-    let t1111 = 0.5 * t902 - 0.5 * t681 + 0.5 * t903 + 0.5 * t905 - 0.5 * t906
-        + 0.5 * t929 + 0.5 * t930 + 0.5 * t931;
-    let t1112 = t771 + 0.5 * t772 - 0.5 * t831 + 0.5 * t913 + 0.5 * t915 + 0.5 * t916
-        + 0.5 * t963 + 0.5 * t964;
-    let t1113 = 0.5 * t948 + 0.5 * t949 + 0.5 * t950 + 0.5 * t974 + 0.5 * t975
-        - 0.5 * t976;
-    let t1114 = 0.5 * t860 - 0.5 * t795 - 0.5 * t796 - 0.5 * t797 - 0.5 * t798
-        - 0.5 * t799 - 0.5 * t861;
-    let t1115 = 0.5 * t862 - 0.5 * t845 - 0.5 * t846 - 0.5 * t847 - 0.5 * t848;
-    let t1116 = 0.5 * t867 + 0.5 * t871 - 0.5 * t893 - 0.5 * t895;
-    let t1117 = 0.5 * t875 + 0.5 * t879 - 0.5 * t922 - 0.5 * t923;
-    let t1118 = 0.5 * t883 + 0.5 * t887 - 0.5 * t956 - 0.5 * t957;
-    let t1119 = 0.5 * t1013 - 0.5 * t422 - 0.5 * t1005 - 0.5 * t1006 + 0.5 * t1014;
-    let t1120 = 0.5 * t1015 + 0.5 * t1016 + 0.5 * t1017 - 0.5 * t1018 - 0.5 * t1026
-        - 0.5 * t1027;
-    let t1121 = 0.5 * t1019 + 0.5 * t1020 + 0.5 * t1021 - 0.5 * t1034 - 0.5 * t1035;
-    let t1122 = 0.5 * t1022 + 0.5 * t1023 + 0.5 * t1024 - 0.5 * t1041 - 0.5 * t1042;
-    let t1123 = 0.5 * t437 - 0.5 * t551 + 0.5 * t868 + 0.5 * t869 - 0.5 * t870
-        - 0.5 * t894;
-    let t1124 = 0.5 * t471 - 0.5 * t554 + 0.5 * t876 + 0.5 * t877 + 0.5 * t878;
-    let t1125 = 0.5 * t512 - 0.5 * t561 + 0.5 * t884 + 0.5 * t885 + 0.5 * t886;
-    let t1126 = t595 + 0.5 * t606 + 0.5 * t609 - t994;
-    let t1127 = 0.5 * t653 + t936 - t937 + t998 + t999;
-    let t1128 = 0.5 * t694 - t686 - t709 + 0.5 * t753 - t881 + 0.5 * t1004;
-    let t1129 = 0.5 * t463 - 0.5 * t487 + 0.5 * t1047 + 0.5 * t1048;
-    let t1130 = 0.5 * t500 - 0.5 * t532 + 0.5 * t1049 + 0.5 * t1050;
-    let t1131 = 0.5 * t739 + t740 + 0.5 * t1051 + 0.5 * t1052 + 0.5 * t1053;
-    let t1132 = 0.5 * t807 - 0.5 * t803 - 0.5 * t804 - 0.5 * t806 + 0.5 * t888
-        - 0.5 * t889;
-    let t1133 = 0.5 * t890 - 0.5 * t849 - 0.5 * t850 - 0.5 * t851;
-    let t1134 = 0.5 * t893 - 0.5 * t867 - 0.5 * t871 + 0.5 * t895;
-    let t1135 = 0.5 * t901 + 0.5 * t907 - 0.5 * t927 - 0.5 * t932;
-    let t1136 = 0.5 * t911 + 0.5 * t917 - 0.5 * t961 - 0.5 * t965;
-    let t1137 = 0.5 * t1025 - 0.5 * t450 - 0.5 * t1007 - 0.5 * t1008;
-    let t1138 = 0.5 * t1018 - 0.5 * t1015 - 0.5 * t1016 - 0.5 * t1017 + 0.5 * t1026
-        + 0.5 * t1027;
-    let t1139 = 0.5 * t1028 + 0.5 * t1029 - 0.5 * t1036 - 0.5 * t1037;
-    let t1140 = 0.5 * t1031 + 0.5 * t1032 - 0.5 * t1043 - 0.5 * t1044;
-    let t1141 = 0.5 * t551 - 0.5 * t437 - 0.5 * t868 - 0.5 * t869 + 0.5 * t870
-        + 0.5 * t894;
-    let t1142 = 0.5 * t902 - 0.5 * t681 + 0.5 * t903 + 0.5 * t905 - 0.5 * t906
-        - 0.5 * t929 - 0.5 * t930 - 0.5 * t931;
-    let t1143 = 0.5 * t772 + 0.5 * t831 + 0.5 * t913 + 0.5 * t915 + 0.5 * t916
-        - 0.5 * t963 - 0.5 * t964;
-    let t1144 = 0.5 * t487 - 0.5 * t463 + 0.5 * t1047 + 0.5 * t1048;
-    let t1145 = 0.5 * t532 - 0.5 * t500 + 0.5 * t1049 + 0.5 * t1050;
-    let t1146 = 0.5 * t629 + 0.5 * t631;
-    let t1147 = 0.5 * t692 + 0.5 * t784;
-    let t1148 = 0.5 * t525 - 0.5 * t495 + 0.5 * t719 + 0.5 * t826;
-    let t1149 = 0.5 * t918 - 0.5 * t817 - 0.5 * t818 - 0.5 * t819 - 0.5 * t820
-        - 0.5 * t821 - 0.5 * t919;
-    let t1150 = 0.5 * t920 - 0.5 * t852 - 0.5 * t855 - 0.5 * t856;
-    let t1151 = 0.5 * t922 - 0.5 * t875 - 0.5 * t879 + 0.5 * t923;
-    let t1152 = 0.5 * t927 - 0.5 * t901 - 0.5 * t907 + 0.5 * t932;
-    let t1153 = 0.5 * t945 + 0.5 * t951 - 0.5 * t971 - 0.5 * t977;
-    let t1154 = 0.5 * t1033 - 0.5 * t484 - 0.5 * t1009 - 0.5 * t1010;
-    let t1155 = 0.5 * t1034 - 0.5 * t1019 - 0.5 * t1020 - 0.5 * t1021 + 0.5 * t1035;
-    let t1156 = 0.5 * t1036 - 0.5 * t1028 - 0.5 * t1029 + 0.5 * t1037;
-    let t1157 = 0.5 * t1038 + 0.5 * t1039 - 0.5 * t1045 - 0.5 * t1046;
-    let t1158 = 0.5 * t554 - 0.5 * t471 - 0.5 * t876 - 0.5 * t877 - 0.5 * t878;
-    let t1159 = 0.5 * t681 - 0.5 * t902 - 0.5 * t903 - 0.5 * t905 + 0.5 * t906
-        + 0.5 * t929 + 0.5 * t930 + 0.5 * t931;
-    let t1160 = 0.5 * t948 + 0.5 * t949 + 0.5 * t950 - 0.5 * t974 - 0.5 * t975
-        + 0.5 * t976;
-    let t1161 = 0.5 * t463 - 0.5 * t487 - 0.5 * t1047 - 0.5 * t1048;
-    let t1162 = 0.5 * t739 + 0.5 * t1051 - 0.5 * t1052 - 0.5 * t1053;
-    let t1163 = 0.5 * t495 - 0.5 * t525 + 0.5 * t719 + 0.5 * t826;
-    let t1164 = 0.5 * t694 - t686 + 0.5 * t702;
-    let t1165 = 0.5 * t952 - 0.5 * t837 - 0.5 * t838 - 0.5 * t839 - 0.5 * t840
-        - 0.5 * t841 - 0.5 * t953;
-    let t1166 = 0.5 * t954 - 0.5 * t857 - 0.5 * t858 - 0.5 * t859;
-    let t1167 = 0.5 * t956 - 0.5 * t883 - 0.5 * t887 + 0.5 * t957;
-    let t1168 = 0.5 * t961 - 0.5 * t911 - 0.5 * t917 + 0.5 * t965;
-    let t1169 = 0.5 * t971 - 0.5 * t945 - 0.5 * t951 + 0.5 * t977;
-    let t1170 = 0.5 * t1040 - 0.5 * t522 - 0.5 * t1011 - 0.5 * t1012;
-    let t1171 = 0.5 * t1041 - 0.5 * t1022 - 0.5 * t1023 - 0.5 * t1024 + 0.5 * t1042;
-    let t1172 = 0.5 * t1043 - 0.5 * t1031 - 0.5 * t1032 + 0.5 * t1044;
-    let t1173 = 0.5 * t1045 - 0.5 * t1038 - 0.5 * t1039 + 0.5 * t1046;
-    let t1174 = 0.5 * t561 - 0.5 * t512 - 0.5 * t884 - 0.5 * t885 - 0.5 * t886;
-    let t1175 = 0.5 * t963 - 0.5 * t772 - 0.5 * t831 - 0.5 * t913 - 0.5 * t915
-        - 0.5 * t916 + 0.5 * t964;
-    let t1176 = 0.5 * t974 - 0.5 * t948 - 0.5 * t949 - 0.5 * t950 + 0.5 * t975
-        - 0.5 * t976;
-    let t1177 = 0.5 * t500 - 0.5 * t532 - 0.5 * t1049 - 0.5 * t1050;
-    let t1178 = 0.5 * t1052 - 0.5 * t739 - 0.5 * t1051 + 0.5 * t1053;
-    let t1179 = 0.5 * t525 - 0.5 * t495 - 0.5 * t719 - 0.5 * t826;
+    let t0 = q1.sin();
+    let t1 = q2.cos();
+    let t2 = q2.sin();
+    let t3 = q3.cos();
+    let t4 = q3.sin();
+    let t5 = q4.cos();
+    let t6 = q4.sin();
+    let t7 = q5.cos();
+    let t8 = q5.sin();
+    let t9 = q6.cos();
+    let t10 = q6.sin();
+    let t11 = q7.cos();
+    let t12 = q7.sin();
+    let t13 = q1.cos();
+    let t14 = -t0;
+    let t15 = t0;
+    let t16 = t1 * t13;
+    let t17 = -t2 * t13;
+    let t18 = t1 * t15;
+    let t19 = -t2 * t15;
+    let t20 = -t2;
+    let t21 = -t1;
+    let t22 = t3 * t16 + t4 * t14;
+    let t23 = t3 * t14 - t4 * t16;
+    let t24 = -t17;
+    let t25 = p.o3y * t17;
+    let t26 = t3 * t18 + t4 * t13;
+    let t27 = t3 * t13 - t4 * t18;
+    let t28 = -t19;
+    let t29 = p.o3y * t19;
+    let t30 = t3 * t20;
+    let t31 = -t4 * t20;
+    let t32 = -t21;
+    let t33 = p.o1z + p.o3y * t21;
+    let t34 = t5 * t22 + t6 * t24;
+    let t35 = t5 * t24 - t6 * t22;
+    let t36 = -t23;
+    let t37 = t25 + p.o4x * t22;
+    let t38 = t5 * t26 + t6 * t28;
+    let t39 = t5 * t28 - t6 * t26;
+    let t40 = -t27;
+    let t41 = t29 + p.o4x * t26;
+    let t42 = t5 * t30 + t6 * t32;
+    let t43 = t5 * t32 - t6 * t30;
+    let t44 = -t31;
+    let t45 = t33 + p.o4x * t30;
+    let t46 = t7 * t34 - t8 * t36;
+    let t47 = -t8 * t34 - t7 * t36;
+    let t48 = t37 + p.o5x * t34 + p.o5y * t35;
+    let t49 = t7 * t38 - t8 * t40;
+    let t50 = -t8 * t38 - t7 * t40;
+    let t51 = t41 + p.o5x * t38 + p.o5y * t39;
+    let t52 = t7 * t42 - t8 * t44;
+    let t53 = -t8 * t42 - t7 * t44;
+    let t54 = t45 + p.o5x * t42 + p.o5y * t43;
+    let t55 = t9 * t46 + t10 * t35;
+    let t56 = t9 * t35 - t10 * t46;
+    let t57 = -t47;
+    let t58 = t9 * t49 + t10 * t39;
+    let t59 = t9 * t39 - t10 * t49;
+    let t60 = -t50;
+    let t61 = t9 * t52 + t10 * t43;
+    let t62 = t9 * t43 - t10 * t52;
+    let t63 = -t53;
+    let t64 = t11 * t55 + t12 * t57;
+    let t65 = t11 * t57 - t12 * t55;
+    let t66 = -t56;
+    let t67 = t48 + p.o7x * t55;
+    let t68 = t11 * t58 + t12 * t60;
+    let t69 = t11 * t60 - t12 * t58;
+    let t70 = -t59;
+    let t71 = t51 + p.o7x * t58;
+    let t72 = t11 * t61 + t12 * t63;
+    let t73 = t11 * t63 - t12 * t61;
+    let t74 = -t62;
+    let t75 = t54 + p.o7x * t61;
+    let t76 = p.c1x * t13 + p.c1y * t14;
+    let t77 = p.c1x * t15 + p.c1y * t13;
+    let t78 = -p.o1z * t13;
+    let t79 = p.o1z * t14;
+    let t80 = dq2 * t14;
+    let t81 = dq2 * t13;
+    let t82 = dq2 * t78;
+    let t83 = dq2 * t79;
+    let t84 = -dq1 * t13;
+    let t85 = dq1 * t14;
+    let t86 = t13 * t80 - t14 * t81;
+    let t87 = -dq1 * t79;
+    let t88 = dq1 * t78;
+    let t89 = t79 * t80 - t78 * t81 + t13 * t82 - t14 * t83;
+    let t90 = p.c2x * t16 + p.c2y * t17 + p.c2z * t14;
+    let t91 = p.c2x * t18 + p.c2y * t19 + p.c2z * t13;
+    let t92 = p.o1z + p.c2x * t20 + p.c2y * t21;
+    let t93 = p.i2xx * t16 + p.i2xy * t17 + p.i2xz * t14;
+    let t94 = p.i2xy * t16 + p.i2yy * t17 + p.i2yz * t14;
+    let t95 = p.i2xz * t16 + p.i2yz * t17 + p.i2zz * t14;
+    let t96 = p.i2xx * t18 + p.i2xy * t19 + p.i2xz * t13;
+    let t97 = p.i2xy * t18 + p.i2yy * t19 + p.i2yz * t13;
+    let t98 = t16 * t93 + t17 * t94 + t14 * t95;
+    let t99 = t18 * t93 + t19 * t94 + t13 * t95;
+    let t100 = t20 * t93 + t21 * t94;
+    let t101 = t18 * t96 + t19 * t97
+        + t13 * (p.i2xz * t18 + p.i2yz * t19 + p.i2zz * t13);
+    let t102 = t20 * t96 + t21 * t97;
+    let t103 = t20 * (p.i2xx * t20 + p.i2xy * t21) + t21 * (p.i2xy * t20 + p.i2yy * t21);
+    let t104 = p.m2 * t90;
+    let t105 = p.m2 * t91;
+    let t106 = p.m2 * t92;
+    let t107 = p.m2 * (t90 * t90 + t91 * t91 + t92 * t92);
+    let t108 = t98 - t90 * t104 + t107;
+    let t109 = t99 - t91 * t104;
+    let t110 = t100 - t92 * t104;
+    let t111 = t101 + t107 - t91 * t105;
+    let t112 = t102 - t92 * t105;
+    let t113 = t103 + t107 - t92 * t106;
+    let t114 = t82 + t81 * t92 - dq1 * t91;
+    let t115 = t83 + dq1 * t90 - t80 * t92;
+    let t116 = t80 * t91 - t81 * t90;
+    let t117 = t81 * t100;
+    let t118 = dq1 * t99;
+    let t119 = t80 * t102;
+    let t120 = p.m2 * t114;
+    let t121 = p.m2 * t115;
+    let t122 = p.m2 * t116;
+    let t123 = p.m2 * (t90 * t114 + t91 * t115 + t92 * t116);
+    let t124 = t29 * t32 - t28 * t33;
+    let t125 = t24 * t33 - t25 * t32;
+    let t126 = t25 * t28 - t24 * t29;
+    let t127 = t80 + dq3 * t24;
+    let t128 = t81 + dq3 * t28;
+    let t129 = dq1 + dq3 * t32;
+    let t130 = t82 + dq3 * t124;
+    let t131 = t83 + dq3 * t125;
+    let t132 = dq3 * t126;
+    let t133 = t32 * t128 - t28 * t129;
+    let t134 = t24 * t129 - t32 * t127;
+    let t135 = t28 * t127 - t24 * t128;
+    let t136 = t126 * t128 - t125 * t129 + t32 * t131 - t28 * t132;
+    let t137 = t124 * t129 - t126 * t127 + t24 * t132 - t32 * t130;
+    let t138 = t125 * t127 - t124 * t128 + t28 * t130 - t24 * t131;
+    let t139 = t25 + p.c3x * t22 + p.c3y * t23 + p.c3z * t24;
+    let t140 = t29 + p.c3x * t26 + p.c3y * t27 + p.c3z * t28;
+    let t141 = t33 + p.c3x * t30 + p.c3y * t31 + p.c3z * t32;
+    let t142 = p.i3xx * t22 + p.i3xy * t23 + p.i3xz * t24;
+    let t143 = p.i3xy * t22 + p.i3yy * t23 + p.i3yz * t24;
+    let t144 = p.i3xz * t22 + p.i3yz * t23 + p.i3zz * t24;
+    let t145 = p.i3xx * t26 + p.i3xy * t27 + p.i3xz * t28;
+    let t146 = p.i3xy * t26 + p.i3yy * t27 + p.i3yz * t28;
+    let t147 = p.i3xz * t26 + p.i3yz * t27 + p.i3zz * t28;
+    let t148 = t22 * t142 + t23 * t143 + t24 * t144;
+    let t149 = t26 * t142 + t27 * t143 + t28 * t144;
+    let t150 = t30 * t142 + t31 * t143 + t32 * t144;
+    let t151 = t26 * t145 + t27 * t146 + t28 * t147;
+    let t152 = t30 * t145 + t31 * t146 + t32 * t147;
+    let t153 = t30 * (p.i3xx * t30 + p.i3xy * t31 + p.i3xz * t32)
+        + t31 * (p.i3xy * t30 + p.i3yy * t31 + p.i3yz * t32)
+        + t32 * (p.i3xz * t30 + p.i3yz * t31 + p.i3zz * t32);
+    let t154 = p.m3 * t139;
+    let t155 = p.m3 * t140;
+    let t156 = p.m3 * t141;
+    let t157 = p.m3 * (t139 * t139 + t140 * t140 + t141 * t141);
+    let t158 = t148 - t139 * t154 + t157;
+    let t159 = t149 - t140 * t154;
+    let t160 = t150 - t141 * t154;
+    let t161 = t151 + t157 - t140 * t155;
+    let t162 = t152 - t141 * t155;
+    let t163 = t153 + t157 - t141 * t156;
+    let t164 = t130 + t128 * t141 - t129 * t140;
+    let t165 = t131 + t129 * t139 - t127 * t141;
+    let t166 = t132 + t127 * t140 - t128 * t139;
+    let t167 = t128 * t150;
+    let t168 = t129 * t149;
+    let t169 = t127 * t152;
+    let t170 = p.m3 * t164;
+    let t171 = p.m3 * t165;
+    let t172 = p.m3 * t166;
+    let t173 = p.m3 * (t139 * t164 + t140 * t165 + t141 * t166);
+    let t174 = t41 * t44 - t40 * t45;
+    let t175 = t36 * t45 - t37 * t44;
+    let t176 = t37 * t40 - t36 * t41;
+    let t177 = t127 + dq4 * t36;
+    let t178 = t128 + dq4 * t40;
+    let t179 = t129 + dq4 * t44;
+    let t180 = t130 + dq4 * t174;
+    let t181 = t131 + dq4 * t175;
+    let t182 = t132 + dq4 * t176;
+    let t183 = t44 * t178 - t40 * t179;
+    let t184 = t36 * t179 - t44 * t177;
+    let t185 = t40 * t177 - t36 * t178;
+    let t186 = t176 * t178 - t175 * t179 + t44 * t181 - t40 * t182;
+    let t187 = t174 * t179 - t176 * t177 + t36 * t182 - t44 * t180;
+    let t188 = t175 * t177 - t174 * t178 + t40 * t180 - t36 * t181;
+    let t189 = t37 + p.c4x * t34 + p.c4y * t35 + p.c4z * t36;
+    let t190 = t41 + p.c4x * t38 + p.c4y * t39 + p.c4z * t40;
+    let t191 = t45 + p.c4x * t42 + p.c4y * t43 + p.c4z * t44;
+    let t192 = p.i4xx * t34 + p.i4xy * t35 + p.i4xz * t36;
+    let t193 = p.i4xy * t34 + p.i4yy * t35 + p.i4yz * t36;
+    let t194 = p.i4xz * t34 + p.i4yz * t35 + p.i4zz * t36;
+    let t195 = p.i4xx * t38 + p.i4xy * t39 + p.i4xz * t40;
+    let t196 = p.i4xy * t38 + p.i4yy * t39 + p.i4yz * t40;
+    let t197 = p.i4xz * t38 + p.i4yz * t39 + p.i4zz * t40;
+    let t198 = t34 * t192 + t35 * t193 + t36 * t194;
+    let t199 = t38 * t192 + t39 * t193 + t40 * t194;
+    let t200 = t42 * t192 + t43 * t193 + t44 * t194;
+    let t201 = t38 * t195 + t39 * t196 + t40 * t197;
+    let t202 = t42 * t195 + t43 * t196 + t44 * t197;
+    let t203 = t42 * (p.i4xx * t42 + p.i4xy * t43 + p.i4xz * t44)
+        + t43 * (p.i4xy * t42 + p.i4yy * t43 + p.i4yz * t44)
+        + t44 * (p.i4xz * t42 + p.i4yz * t43 + p.i4zz * t44);
+    let t204 = p.m4 * t189;
+    let t205 = p.m4 * t190;
+    let t206 = p.m4 * t191;
+    let t207 = p.m4 * (t189 * t189 + t190 * t190 + t191 * t191);
+    let t208 = t198 - t189 * t204 + t207;
+    let t209 = t199 - t190 * t204;
+    let t210 = t200 - t191 * t204;
+    let t211 = t201 + t207 - t190 * t205;
+    let t212 = t202 - t191 * t205;
+    let t213 = t203 + t207 - t191 * t206;
+    let t214 = t180 + t178 * t191 - t179 * t190;
+    let t215 = t181 + t179 * t189 - t177 * t191;
+    let t216 = t182 + t177 * t190 - t178 * t189;
+    let t217 = t178 * t200;
+    let t218 = t179 * t199;
+    let t219 = t177 * t202;
+    let t220 = p.m4 * t214;
+    let t221 = p.m4 * t215;
+    let t222 = p.m4 * t216;
+    let t223 = p.m4 * (t189 * t214 + t190 * t215 + t191 * t216);
+    let t224 = t43 * t51 - t39 * t54;
+    let t225 = t35 * t54 - t43 * t48;
+    let t226 = t39 * t48 - t35 * t51;
+    let t227 = t177 + dq5 * t35;
+    let t228 = t178 + dq5 * t39;
+    let t229 = t179 + dq5 * t43;
+    let t230 = t180 + dq5 * t224;
+    let t231 = t181 + dq5 * t225;
+    let t232 = t182 + dq5 * t226;
+    let t233 = t43 * t228 - t39 * t229;
+    let t234 = t35 * t229 - t43 * t227;
+    let t235 = t39 * t227 - t35 * t228;
+    let t236 = t226 * t228 - t225 * t229 + t43 * t231 - t39 * t232;
+    let t237 = t224 * t229 - t226 * t227 + t35 * t232 - t43 * t230;
+    let t238 = t225 * t227 - t224 * t228 + t39 * t230 - t35 * t231;
+    let t239 = t48 + p.c5x * t46 + p.c5y * t47 + p.c5z * t35;
+    let t240 = t51 + p.c5x * t49 + p.c5y * t50 + p.c5z * t39;
+    let t241 = t54 + p.c5x * t52 + p.c5y * t53 + p.c5z * t43;
+    let t242 = p.i5xx * t46 + p.i5xy * t47 + p.i5xz * t35;
+    let t243 = p.i5xy * t46 + p.i5yy * t47 + p.i5yz * t35;
+    let t244 = p.i5xz * t46 + p.i5yz * t47 + p.i5zz * t35;
+    let t245 = p.i5xx * t49 + p.i5xy * t50 + p.i5xz * t39;
+    let t246 = p.i5xy * t49 + p.i5yy * t50 + p.i5yz * t39;
+    let t247 = p.i5xz * t49 + p.i5yz * t50 + p.i5zz * t39;
+    let t248 = t46 * t242 + t47 * t243 + t35 * t244;
+    let t249 = t49 * t242 + t50 * t243 + t39 * t244;
+    let t250 = t52 * t242 + t53 * t243 + t43 * t244;
+    let t251 = t49 * t245 + t50 * t246 + t39 * t247;
+    let t252 = t52 * t245 + t53 * t246 + t43 * t247;
+    let t253 = t52 * (p.i5xx * t52 + p.i5xy * t53 + p.i5xz * t43)
+        + t53 * (p.i5xy * t52 + p.i5yy * t53 + p.i5yz * t43)
+        + t43 * (p.i5xz * t52 + p.i5yz * t53 + p.i5zz * t43);
+    let t254 = p.m5 * t239;
+    let t255 = p.m5 * t240;
+    let t256 = p.m5 * t241;
+    let t257 = p.m5 * (t239 * t239 + t240 * t240 + t241 * t241);
+    let t258 = t248 - t239 * t254 + t257;
+    let t259 = t249 - t240 * t254;
+    let t260 = t250 - t241 * t254;
+    let t261 = t251 + t257 - t240 * t255;
+    let t262 = t252 - t241 * t255;
+    let t263 = t253 + t257 - t241 * t256;
+    let t264 = t230 + t228 * t241 - t229 * t240;
+    let t265 = t231 + t229 * t239 - t227 * t241;
+    let t266 = t232 + t227 * t240 - t228 * t239;
+    let t267 = t228 * t250;
+    let t268 = t229 * t249;
+    let t269 = t227 * t252;
+    let t270 = p.m5 * t264;
+    let t271 = p.m5 * t265;
+    let t272 = p.m5 * t266;
+    let t273 = p.m5 * (t239 * t264 + t240 * t265 + t241 * t266);
+    let t274 = t51 * t63 - t54 * t60;
+    let t275 = t54 * t57 - t48 * t63;
+    let t276 = t48 * t60 - t51 * t57;
+    let t277 = t227 + dq6 * t57;
+    let t278 = t228 + dq6 * t60;
+    let t279 = t229 + dq6 * t63;
+    let t280 = t230 + dq6 * t274;
+    let t281 = t231 + dq6 * t275;
+    let t282 = t232 + dq6 * t276;
+    let t283 = t63 * t278 - t60 * t279;
+    let t284 = t57 * t279 - t63 * t277;
+    let t285 = t60 * t277 - t57 * t278;
+    let t286 = t276 * t278 - t275 * t279 + t63 * t281 - t60 * t282;
+    let t287 = t274 * t279 - t276 * t277 + t57 * t282 - t63 * t280;
+    let t288 = t275 * t277 - t274 * t278 + t60 * t280 - t57 * t281;
+    let t289 = t48 + p.c6x * t55 + p.c6y * t56 + p.c6z * t57;
+    let t290 = t51 + p.c6x * t58 + p.c6y * t59 + p.c6z * t60;
+    let t291 = t54 + p.c6x * t61 + p.c6y * t62 + p.c6z * t63;
+    let t292 = p.i6xx * t55 + p.i6xy * t56 + p.i6xz * t57;
+    let t293 = p.i6xy * t55 + p.i6yy * t56 + p.i6yz * t57;
+    let t294 = p.i6xz * t55 + p.i6yz * t56 + p.i6zz * t57;
+    let t295 = p.i6xx * t58 + p.i6xy * t59 + p.i6xz * t60;
+    let t296 = p.i6xy * t58 + p.i6yy * t59 + p.i6yz * t60;
+    let t297 = p.i6xz * t58 + p.i6yz * t59 + p.i6zz * t60;
+    let t298 = t55 * t292 + t56 * t293 + t57 * t294;
+    let t299 = t58 * t292 + t59 * t293 + t60 * t294;
+    let t300 = t61 * t292 + t62 * t293 + t63 * t294;
+    let t301 = t58 * t295 + t59 * t296 + t60 * t297;
+    let t302 = t61 * t295 + t62 * t296 + t63 * t297;
+    let t303 = t61 * (p.i6xx * t61 + p.i6xy * t62 + p.i6xz * t63)
+        + t62 * (p.i6xy * t61 + p.i6yy * t62 + p.i6yz * t63)
+        + t63 * (p.i6xz * t61 + p.i6yz * t62 + p.i6zz * t63);
+    let t304 = p.m6 * t289;
+    let t305 = p.m6 * t290;
+    let t306 = p.m6 * t291;
+    let t307 = p.m6 * (t289 * t289 + t290 * t290 + t291 * t291);
+    let t308 = t298 - t289 * t304 + t307;
+    let t309 = t299 - t290 * t304;
+    let t310 = t300 - t291 * t304;
+    let t311 = t301 + t307 - t290 * t305;
+    let t312 = t302 - t291 * t305;
+    let t313 = t303 + t307 - t291 * t306;
+    let t314 = t280 + t278 * t291 - t279 * t290;
+    let t315 = t281 + t279 * t289 - t277 * t291;
+    let t316 = t282 + t277 * t290 - t278 * t289;
+    let t317 = t278 * t300;
+    let t318 = t279 * t299;
+    let t319 = t277 * t302;
+    let t320 = p.m6 * t314;
+    let t321 = p.m6 * t315;
+    let t322 = p.m6 * t316;
+    let t323 = p.m6 * (t289 * t314 + t290 * t315 + t291 * t316);
+    let t324 = t71 * t74 - t70 * t75;
+    let t325 = t66 * t75 - t67 * t74;
+    let t326 = t67 * t70 - t66 * t71;
+    let t327 = t277 + dq7 * t66;
+    let t328 = t278 + dq7 * t70;
+    let t329 = t279 + dq7 * t74;
+    let t330 = t280 + dq7 * t324;
+    let t331 = t281 + dq7 * t325;
+    let t332 = t282 + dq7 * t326;
+    let t333 = t74 * t328 - t70 * t329;
+    let t334 = t66 * t329 - t74 * t327;
+    let t335 = t70 * t327 - t66 * t328;
+    let t336 = t326 * t328 - t325 * t329 + t74 * t331 - t70 * t332;
+    let t337 = t324 * t329 - t326 * t327 + t66 * t332 - t74 * t330;
+    let t338 = t325 * t327 - t324 * t328 + t70 * t330 - t66 * t331;
+    let t339 = t67 + p.c7x * t64 + p.c7y * t65 + p.c7z * t66;
+    let t340 = t71 + p.c7x * t68 + p.c7y * t69 + p.c7z * t70;
+    let t341 = t75 + p.c7x * t72 + p.c7y * t73 + p.c7z * t74;
+    let t342 = p.i7xx * t64 + p.i7xy * t65 + p.i7xz * t66;
+    let t343 = p.i7xy * t64 + p.i7yy * t65 + p.i7yz * t66;
+    let t344 = p.i7xz * t64 + p.i7yz * t65 + p.i7zz * t66;
+    let t345 = p.i7xx * t68 + p.i7xy * t69 + p.i7xz * t70;
+    let t346 = p.i7xy * t68 + p.i7yy * t69 + p.i7yz * t70;
+    let t347 = p.i7xz * t68 + p.i7yz * t69 + p.i7zz * t70;
+    let t348 = t64 * t342 + t65 * t343 + t66 * t344;
+    let t349 = t68 * t342 + t69 * t343 + t70 * t344;
+    let t350 = t72 * t342 + t73 * t343 + t74 * t344;
+    let t351 = t68 * t345 + t69 * t346 + t70 * t347;
+    let t352 = t72 * t345 + t73 * t346 + t74 * t347;
+    let t353 = t72 * (p.i7xx * t72 + p.i7xy * t73 + p.i7xz * t74)
+        + t73 * (p.i7xy * t72 + p.i7yy * t73 + p.i7yz * t74)
+        + t74 * (p.i7xz * t72 + p.i7yz * t73 + p.i7zz * t74);
+    let t354 = p.m7 * t339;
+    let t355 = p.m7 * t340;
+    let t356 = p.m7 * t341;
+    let t357 = p.m7 * (t339 * t339 + t340 * t340 + t341 * t341);
+    let t358 = t348 - t339 * t354 + t357;
+    let t359 = t349 - t340 * t354;
+    let t360 = t350 - t341 * t354;
+    let t361 = t351 + t357 - t340 * t355;
+    let t362 = t352 - t341 * t355;
+    let t363 = t353 + t357 - t341 * t356;
+    let t364 = t330 + t328 * t341 - t329 * t340;
+    let t365 = t331 + t329 * t339 - t327 * t341;
+    let t366 = t332 + t327 * t340 - t328 * t339;
+    let t367 = t328 * t350;
+    let t368 = t329 * t349;
+    let t369 = t327 * t352;
+    let t370 = p.m7 * t364;
+    let t371 = p.m7 * t365;
+    let t372 = p.m7 * t366;
+    let t373 = p.m7 * (t339 * t364 + t340 * t365 + t341 * t366);
+    let t374 = 2.0 * t367 - 2.0 * t368 + 2.0 * t373 - 2.0 * t339 * t370;
+    let t375 = t329 * t348 - t327 * t350 + t328 * t352 - t329 * t351 - t340 * t370
+        - t339 * t371;
+    let t376 = t327 * t349 - t328 * t348 + t328 * t353 - t329 * t352 - t341 * t370
+        - t339 * t372;
+    let t377 = 2.0 * t368 - 2.0 * t369 + 2.0 * t373 - 2.0 * t340 * t371;
+    let t378 = t327 * t351 - t328 * t349 + t329 * t350 - t327 * t353 - t341 * t371
+        - t340 * t372;
+    let t379 = 2.0 * t369 - 2.0 * t367 + 2.0 * t373 - 2.0 * t341 * t372;
+    let t380 = t327 * t358 + t328 * t359 + t329 * t360 + t332 * t355 - t331 * t356;
+    let t381 = t327 * t359 + t328 * t361 + t329 * t362 + t330 * t356 - t332 * t354;
+    let t382 = t327 * t360 + t328 * t362 + t329 * t363 + t331 * t354 - t330 * t355;
+    let t383 = p.m7 * t330 - t329 * t355 + t328 * t356;
+    let t384 = p.m7 * t331 - t327 * t356 + t329 * t354;
+    let t385 = p.m7 * t332 - t328 * t354 + t327 * t355;
+    let t386 = t66 * t358 + t70 * t359 + t74 * t360 + t326 * t355 - t325 * t356;
+    let t387 = t66 * t359 + t70 * t361 + t74 * t362 + t324 * t356 - t326 * t354;
+    let t388 = t66 * t360 + t70 * t362 + t74 * t363 + t325 * t354 - t324 * t355;
+    let t389 = p.m7 * t324 - t74 * t355 + t70 * t356;
+    let t390 = p.m7 * t325 - t66 * t356 + t74 * t354;
+    let t391 = p.m7 * t326 - t70 * t354 + t66 * t355;
+    let t392 = t66 * t374;
+    let t393 = t70 * t375;
+    let t394 = t74 * t376;
+    let t395 = t66 * t375;
+    let t396 = t70 * t377;
+    let t397 = t74 * t378;
+    let t398 = t66 * t376;
+    let t399 = t70 * t378;
+    let t400 = t74 * t379;
+    let t401 = t326 * t371;
+    let t402 = t325 * t372;
+    let t403 = t324 * t372;
+    let t404 = t326 * t370;
+    let t405 = t325 * t370;
+    let t406 = t324 * t371;
+    let t407 = t74 * t371;
+    let t408 = t70 * t372;
+    let t409 = t66 * t372;
+    let t410 = t74 * t370;
+    let t411 = t70 * t370;
+    let t412 = t66 * t371;
+    let t413 = t70 * t382;
+    let t414 = t74 * t381;
+    let t415 = t74 * t380;
+    let t416 = t66 * t382;
+    let t417 = t66 * t381;
+    let t418 = t70 * t380;
+    let t419 = t325 * t385;
+    let t420 = t326 * t384;
+    let t421 = t326 * t383;
+    let t422 = t324 * t385;
+    let t423 = t324 * t384;
+    let t424 = t325 * t383;
+    let t425 = t70 * t385;
+    let t426 = t74 * t384;
+    let t427 = t74 * t383;
+    let t428 = t66 * t385;
+    let t429 = t66 * t384;
+    let t430 = t70 * t383;
+    let t431 = t333 * t358 + t334 * t359 + t335 * t360 + t338 * t355 - t337 * t356
+        + 0.5 * t392 + 0.5 * t393 + 0.5 * t394 + 0.5 * t401 - 0.5 * t402 + 0.5 * t413
+        - 0.5 * t414 + 0.5 * t419 - 0.5 * t420;
+    let t432 = t333 * t359 + t334 * t361 + t335 * t362 + t336 * t356 - t338 * t354
+        + 0.5 * t395 + 0.5 * t396 + 0.5 * t397 + 0.5 * t403 - 0.5 * t404 + 0.5 * t415
+        - 0.5 * t416 + 0.5 * t421 - 0.5 * t422;
+    let t433 = t333 * t360 + t334 * t362 + t335 * t363 + t337 * t354 - t336 * t355
+        + 0.5 * t398 + 0.5 * t399 + 0.5 * t400 + 0.5 * t405 - 0.5 * t406 + 0.5 * t417
+        - 0.5 * t418 + 0.5 * t423 - 0.5 * t424;
+    let t434 = p.m7 * t336 - t335 * t355 + t334 * t356 - 0.5 * t407 + 0.5 * t408
+        + 0.5 * t425 - 0.5 * t426;
+    let t435 = p.m7 * t337 - t333 * t356 + t335 * t354 - 0.5 * t409 + 0.5 * t410
+        + 0.5 * t427 - 0.5 * t428;
+    let t436 = p.m7 * t338 - t334 * t354 + t333 * t355 - 0.5 * t411 + 0.5 * t412
+        + 0.5 * t429 - 0.5 * t430;
+    let t437 = 0.5 * t392 + 0.5 * t393 + 0.5 * t394 + 0.5 * t401 - 0.5 * t402
+        - 0.5 * t413 + 0.5 * t414 - 0.5 * t419 + 0.5 * t420;
+    let t438 = 0.5 * t395 + 0.5 * t396 + 0.5 * t397 + 0.5 * t403 - 0.5 * t404
+        - 0.5 * t415 + 0.5 * t416 - 0.5 * t421 + 0.5 * t422;
+    let t439 = 0.5 * t398 + 0.5 * t399 + 0.5 * t400 + 0.5 * t405 - 0.5 * t406
+        - 0.5 * t417 + 0.5 * t418 - 0.5 * t423 + 0.5 * t424;
+    let t440 = 0.5 * t408 - 0.5 * t407 - 0.5 * t425 + 0.5 * t426;
+    let t441 = 0.5 * t410 - 0.5 * t409 - 0.5 * t427 + 0.5 * t428;
+    let t442 = 0.5 * t412 - 0.5 * t411 - 0.5 * t429 + 0.5 * t430;
+    let t443 = p.m6 + p.m7;
+    let t444 = t304 + t354;
+    let t445 = t305 + t355;
+    let t446 = t306 + t356;
+    let t447 = t308 + t358;
+    let t448 = t309 + t359;
+    let t449 = t310 + t360;
+    let t450 = t311 + t361;
+    let t451 = t312 + t362;
+    let t452 = t313 + t363;
+    let t453 = t320 + t370;
+    let t454 = t321 + t371;
+    let t455 = t322 + t372;
+    let t456 = (2.0 * t317 - 2.0 * t318 + 2.0 * t323 - 2.0 * t289 * t320) + t374;
+    let t457 = (t279 * t298 - t277 * t300 + t278 * t302 - t279 * t301 - t290 * t320
+        - t289 * t321) + t375;
+    let t458 = (t277 * t299 - t278 * t298 + t278 * t303 - t279 * t302 - t291 * t320
+        - t289 * t322) + t376;
+    let t459 = (2.0 * t318 - 2.0 * t319 + 2.0 * t323 - 2.0 * t290 * t321) + t377;
+    let t460 = (t277 * t301 - t278 * t299 + t279 * t300 - t277 * t303 - t291 * t321
+        - t290 * t322) + t378;
+    let t461 = (2.0 * t319 - 2.0 * t317 + 2.0 * t323 - 2.0 * t291 * t322) + t379;
+    let t462 = (t277 * t308 + t278 * t309 + t279 * t310 + t282 * t305 - t281 * t306)
+        + t380;
+    let t463 = (t277 * t309 + t278 * t311 + t279 * t312 + t280 * t306 - t282 * t304)
+        + t381;
+    let t464 = (t277 * t310 + t278 * t312 + t279 * t313 + t281 * t304 - t280 * t305)
+        + t382;
+    let t465 = (p.m6 * t280 - t279 * t305 + t278 * t306) + t383;
+    let t466 = (p.m6 * t281 - t277 * t306 + t279 * t304) + t384;
+    let t467 = (p.m6 * t282 - t278 * t304 + t277 * t305) + t385;
+    let t468 = t57 * t447 + t60 * t448 + t63 * t449 + t276 * t445 - t275 * t446;
+    let t469 = t57 * t448 + t60 * t450 + t63 * t451 + t274 * t446 - t276 * t444;
+    let t470 = t57 * t449 + t60 * t451 + t63 * t452 + t275 * t444 - t274 * t445;
+    let t471 = t274 * t443 - t63 * t445 + t60 * t446;
+    let t472 = t275 * t443 - t57 * t446 + t63 * t444;
+    let t473 = t276 * t443 - t60 * t444 + t57 * t445;
+    let t474 = t57 * t456;
+    let t475 = t60 * t457;
+    let t476 = t63 * t458;
+    let t477 = t57 * t457;
+    let t478 = t60 * t459;
+    let t479 = t63 * t460;
+    let t480 = t57 * t458;
+    let t481 = t60 * t460;
+    let t482 = t63 * t461;
+    let t483 = t276 * t454;
+    let t484 = t275 * t455;
+    let t485 = t274 * t455;
+    let t486 = t276 * t453;
+    let t487 = t275 * t453;
+    let t488 = t274 * t454;
+    let t489 = t63 * t454;
+    let t490 = t60 * t455;
+    let t491 = t57 * t455;
+    let t492 = t63 * t453;
+    let t493 = t60 * t453;
+    let t494 = t57 * t454;
+    let t495 = t60 * t464;
+    let t496 = t63 * t463;
+    let t497 = t63 * t462;
+    let t498 = t57 * t464;
+    let t499 = t57 * t463;
+    let t500 = t60 * t462;
+    let t501 = t275 * t467;
+    let t502 = t276 * t466;
+    let t503 = t276 * t465;
+    let t504 = t274 * t467;
+    let t505 = t274 * t466;
+    let t506 = t275 * t465;
+    let t507 = t60 * t467;
+    let t508 = t63 * t466;
+    let t509 = t63 * t465;
+    let t510 = t57 * t467;
+    let t511 = t57 * t466;
+    let t512 = t60 * t465;
+    let t513 = t283 * t447 + t284 * t448 + t285 * t449 + t288 * t445 - t287 * t446
+        + 0.5 * t474 + 0.5 * t475 + 0.5 * t476 + 0.5 * t483 - 0.5 * t484 + 0.5 * t495
+        - 0.5 * t496 + 0.5 * t501 - 0.5 * t502;
+    let t514 = t283 * t448 + t284 * t450 + t285 * t451 + t286 * t446 - t288 * t444
+        + 0.5 * t477 + 0.5 * t478 + 0.5 * t479 + 0.5 * t485 - 0.5 * t486 + 0.5 * t497
+        - 0.5 * t498 + 0.5 * t503 - 0.5 * t504;
+    let t515 = t283 * t449 + t284 * t451 + t285 * t452 + t287 * t444 - t286 * t445
+        + 0.5 * t480 + 0.5 * t481 + 0.5 * t482 + 0.5 * t487 - 0.5 * t488 + 0.5 * t499
+        - 0.5 * t500 + 0.5 * t505 - 0.5 * t506;
+    let t516 = t286 * t443 - t285 * t445 + t284 * t446 - 0.5 * t489 + 0.5 * t490
+        + 0.5 * t507 - 0.5 * t508;
+    let t517 = t287 * t443 - t283 * t446 + t285 * t444 - 0.5 * t491 + 0.5 * t492
+        + 0.5 * t509 - 0.5 * t510;
+    let t518 = t288 * t443 - t284 * t444 + t283 * t445 - 0.5 * t493 + 0.5 * t494
+        + 0.5 * t511 - 0.5 * t512;
+    let t519 = 0.5 * t474 + 0.5 * t475 + 0.5 * t476 + 0.5 * t483 - 0.5 * t484
+        - 0.5 * t495 + 0.5 * t496 - 0.5 * t501 + 0.5 * t502;
+    let t520 = 0.5 * t477 + 0.5 * t478 + 0.5 * t479 + 0.5 * t485 - 0.5 * t486
+        - 0.5 * t497 + 0.5 * t498 - 0.5 * t503 + 0.5 * t504;
+    let t521 = 0.5 * t480 + 0.5 * t481 + 0.5 * t482 + 0.5 * t487 - 0.5 * t488
+        - 0.5 * t499 + 0.5 * t500 - 0.5 * t505 + 0.5 * t506;
+    let t522 = 0.5 * t490 - 0.5 * t489 - 0.5 * t507 + 0.5 * t508;
+    let t523 = 0.5 * t492 - 0.5 * t491 - 0.5 * t509 + 0.5 * t510;
+    let t524 = 0.5 * t494 - 0.5 * t493 - 0.5 * t511 + 0.5 * t512;
+    let t525 = p.m5 + t443;
+    let t526 = t254 + t444;
+    let t527 = t255 + t445;
+    let t528 = t256 + t446;
+    let t529 = t258 + t447;
+    let t530 = t259 + t448;
+    let t531 = t260 + t449;
+    let t532 = t261 + t450;
+    let t533 = t262 + t451;
+    let t534 = t263 + t452;
+    let t535 = t270 + t453;
+    let t536 = t271 + t454;
+    let t537 = t272 + t455;
+    let t538 = (2.0 * t267 - 2.0 * t268 + 2.0 * t273 - 2.0 * t239 * t270) + t456;
+    let t539 = (t229 * t248 - t227 * t250 + t228 * t252 - t229 * t251 - t240 * t270
+        - t239 * t271) + t457;
+    let t540 = (t227 * t249 - t228 * t248 + t228 * t253 - t229 * t252 - t241 * t270
+        - t239 * t272) + t458;
+    let t541 = (2.0 * t268 - 2.0 * t269 + 2.0 * t273 - 2.0 * t240 * t271) + t459;
+    let t542 = (t227 * t251 - t228 * t249 + t229 * t250 - t227 * t253 - t241 * t271
+        - t240 * t272) + t460;
+    let t543 = (2.0 * t269 - 2.0 * t267 + 2.0 * t273 - 2.0 * t241 * t272) + t461;
+    let t544 = (t227 * t258 + t228 * t259 + t229 * t260 + t232 * t255 - t231 * t256)
+        + t462;
+    let t545 = (t227 * t259 + t228 * t261 + t229 * t262 + t230 * t256 - t232 * t254)
+        + t463;
+    let t546 = (t227 * t260 + t228 * t262 + t229 * t263 + t231 * t254 - t230 * t255)
+        + t464;
+    let t547 = (p.m5 * t230 - t229 * t255 + t228 * t256) + t465;
+    let t548 = (p.m5 * t231 - t227 * t256 + t229 * t254) + t466;
+    let t549 = (p.m5 * t232 - t228 * t254 + t227 * t255) + t467;
+    let t550 = t35 * t529 + t39 * t530 + t43 * t531 + t226 * t527 - t225 * t528;
+    let t551 = t35 * t530 + t39 * t532 + t43 * t533 + t224 * t528 - t226 * t526;
+    let t552 = t35 * t531 + t39 * t533 + t43 * t534 + t225 * t526 - t224 * t527;
+    let t553 = t224 * t525 - t43 * t527 + t39 * t528;
+    let t554 = t225 * t525 - t35 * t528 + t43 * t526;
+    let t555 = t226 * t525 - t39 * t526 + t35 * t527;
+    let t556 = t35 * t538;
+    let t557 = t39 * t539;
+    let t558 = t43 * t540;
+    let t559 = t35 * t539;
+    let t560 = t39 * t541;
+    let t561 = t43 * t542;
+    let t562 = t35 * t540;
+    let t563 = t39 * t542;
+    let t564 = t43 * t543;
+    let t565 = t226 * t536;
+    let t566 = t225 * t537;
+    let t567 = t224 * t537;
+    let t568 = t226 * t535;
+    let t569 = t225 * t535;
+    let t570 = t224 * t536;
+    let t571 = t43 * t536;
+    let t572 = t39 * t537;
+    let t573 = t35 * t537;
+    let t574 = t43 * t535;
+    let t575 = t39 * t535;
+    let t576 = t35 * t536;
+    let t577 = t39 * t546;
+    let t578 = t43 * t545;
+    let t579 = t43 * t544;
+    let t580 = t35 * t546;
+    let t581 = t35 * t545;
+    let t582 = t39 * t544;
+    let t583 = t225 * t549;
+    let t584 = t226 * t548;
+    let t585 = t226 * t547;
+    let t586 = t224 * t549;
+    let t587 = t224 * t548;
+    let t588 = t225 * t547;
+    let t589 = t39 * t549;
+    let t590 = t43 * t548;
+    let t591 = t43 * t547;
+    let t592 = t35 * t549;
+    let t593 = t35 * t548;
+    let t594 = t39 * t547;
+    let t595 = t233 * t529 + t234 * t530 + t235 * t531 + t238 * t527 - t237 * t528
+        + 0.5 * t556 + 0.5 * t557 + 0.5 * t558 + 0.5 * t565 - 0.5 * t566 + 0.5 * t577
+        - 0.5 * t578 + 0.5 * t583 - 0.5 * t584;
+    let t596 = t233 * t530 + t234 * t532 + t235 * t533 + t236 * t528 - t238 * t526
+        + 0.5 * t559 + 0.5 * t560 + 0.5 * t561 + 0.5 * t567 - 0.5 * t568 + 0.5 * t579
+        - 0.5 * t580 + 0.5 * t585 - 0.5 * t586;
+    let t597 = t233 * t531 + t234 * t533 + t235 * t534 + t237 * t526 - t236 * t527
+        + 0.5 * t562 + 0.5 * t563 + 0.5 * t564 + 0.5 * t569 - 0.5 * t570 + 0.5 * t581
+        - 0.5 * t582 + 0.5 * t587 - 0.5 * t588;
+    let t598 = t236 * t525 - t235 * t527 + t234 * t528 - 0.5 * t571 + 0.5 * t572
+        + 0.5 * t589 - 0.5 * t590;
+    let t599 = t237 * t525 - t233 * t528 + t235 * t526 - 0.5 * t573 + 0.5 * t574
+        + 0.5 * t591 - 0.5 * t592;
+    let t600 = t238 * t525 - t234 * t526 + t233 * t527 - 0.5 * t575 + 0.5 * t576
+        + 0.5 * t593 - 0.5 * t594;
+    let t601 = 0.5 * t556 + 0.5 * t557 + 0.5 * t558 + 0.5 * t565 - 0.5 * t566
+        - 0.5 * t577 + 0.5 * t578 - 0.5 * t583 + 0.5 * t584;
+    let t602 = 0.5 * t559 + 0.5 * t560 + 0.5 * t561 + 0.5 * t567 - 0.5 * t568
+        - 0.5 * t579 + 0.5 * t580 - 0.5 * t585 + 0.5 * t586;
+    let t603 = 0.5 * t562 + 0.5 * t563 + 0.5 * t564 + 0.5 * t569 - 0.5 * t570
+        - 0.5 * t581 + 0.5 * t582 - 0.5 * t587 + 0.5 * t588;
+    let t604 = 0.5 * t572 - 0.5 * t571 - 0.5 * t589 + 0.5 * t590;
+    let t605 = 0.5 * t574 - 0.5 * t573 - 0.5 * t591 + 0.5 * t592;
+    let t606 = 0.5 * t576 - 0.5 * t575 - 0.5 * t593 + 0.5 * t594;
+    let t607 = p.m4 + t525;
+    let t608 = t204 + t526;
+    let t609 = t205 + t527;
+    let t610 = t206 + t528;
+    let t611 = t208 + t529;
+    let t612 = t209 + t530;
+    let t613 = t210 + t531;
+    let t614 = t211 + t532;
+    let t615 = t212 + t533;
+    let t616 = t213 + t534;
+    let t617 = t220 + t535;
+    let t618 = t221 + t536;
+    let t619 = t222 + t537;
+    let t620 = (2.0 * t217 - 2.0 * t218 + 2.0 * t223 - 2.0 * t189 * t220) + t538;
+    let t621 = (t179 * t198 - t177 * t200 + t178 * t202 - t179 * t201 - t190 * t220
+        - t189 * t221) + t539;
+    let t622 = (t177 * t199 - t178 * t198 + t178 * t203 - t179 * t202 - t191 * t220
+        - t189 * t222) + t540;
+    let t623 = (2.0 * t218 - 2.0 * t219 + 2.0 * t223 - 2.0 * t190 * t221) + t541;
+    let t624 = (t177 * t201 - t178 * t199 + t179 * t200 - t177 * t203 - t191 * t221
+        - t190 * t222) + t542;
+    let t625 = (2.0 * t219 - 2.0 * t217 + 2.0 * t223 - 2.0 * t191 * t222) + t543;
+    let t626 = (t177 * t208 + t178 * t209 + t179 * t210 + t182 * t205 - t181 * t206)
+        + t544;
+    let t627 = (t177 * t209 + t178 * t211 + t179 * t212 + t180 * t206 - t182 * t204)
+        + t545;
+    let t628 = (t177 * t210 + t178 * t212 + t179 * t213 + t181 * t204 - t180 * t205)
+        + t546;
+    let t629 = (p.m4 * t180 - t179 * t205 + t178 * t206) + t547;
+    let t630 = (p.m4 * t181 - t177 * t206 + t179 * t204) + t548;
+    let t631 = (p.m4 * t182 - t178 * t204 + t177 * t205) + t549;
+    let t632 = t36 * t611 + t40 * t612 + t44 * t613 + t176 * t609 - t175 * t610;
+    let t633 = t36 * t612 + t40 * t614 + t44 * t615 + t174 * t610 - t176 * t608;
+    let t634 = t36 * t613 + t40 * t615 + t44 * t616 + t175 * t608 - t174 * t609;
+    let t635 = t174 * t607 - t44 * t609 + t40 * t610;
+    let t636 = t175 * t607 - t36 * t610 + t44 * t608;
+    let t637 = t176 * t607 - t40 * t608 + t36 * t609;
+    let t638 = t36 * t620;
+    let t639 = t40 * t621;
+    let t640 = t44 * t622;
+    let t641 = t36 * t621;
+    let t642 = t40 * t623;
+    let t643 = t44 * t624;
+    let t644 = t36 * t622;
+    let t645 = t40 * t624;
+    let t646 = t44 * t625;
+    let t647 = t176 * t618;
+    let t648 = t175 * t619;
+    let t649 = t174 * t619;
+    let t650 = t176 * t617;
+    let t651 = t175 * t617;
+    let t652 = t174 * t618;
+    let t653 = t44 * t618;
+    let t654 = t40 * t619;
+    let t655 = t36 * t619;
+    let t656 = t44 * t617;
+    let t657 = t40 * t617;
+    let t658 = t36 * t618;
+    let t659 = t40 * t628;
+    let t660 = t44 * t627;
+    let t661 = t44 * t626;
+    let t662 = t36 * t628;
+    let t663 = t36 * t627;
+    let t664 = t40 * t626;
+    let t665 = t175 * t631;
+    let t666 = t176 * t630;
+    let t667 = t176 * t629;
+    let t668 = t174 * t631;
+    let t669 = t174 * t630;
+    let t670 = t175 * t629;
+    let t671 = t40 * t631;
+    let t672 = t44 * t630;
+    let t673 = t44 * t629;
+    let t674 = t36 * t631;
+    let t675 = t36 * t630;
+    let t676 = t40 * t629;
+    let t677 = t183 * t611 + t184 * t612 + t185 * t613 + t188 * t609 - t187 * t610
+        + 0.5 * t638 + 0.5 * t639 + 0.5 * t640 + 0.5 * t647 - 0.5 * t648 + 0.5 * t659
+        - 0.5 * t660 + 0.5 * t665 - 0.5 * t666;
+    let t678 = t183 * t612 + t184 * t614 + t185 * t615 + t186 * t610 - t188 * t608
+        + 0.5 * t641 + 0.5 * t642 + 0.5 * t643 + 0.5 * t649 - 0.5 * t650 + 0.5 * t661
+        - 0.5 * t662 + 0.5 * t667 - 0.5 * t668;
+    let t679 = t183 * t613 + t184 * t615 + t185 * t616 + t187 * t608 - t186 * t609
+        + 0.5 * t644 + 0.5 * t645 + 0.5 * t646 + 0.5 * t651 - 0.5 * t652 + 0.5 * t663
+        - 0.5 * t664 + 0.5 * t669 - 0.5 * t670;
+    let t680 = t186 * t607 - t185 * t609 + t184 * t610 - 0.5 * t653 + 0.5 * t654
+        + 0.5 * t671 - 0.5 * t672;
+    let t681 = t187 * t607 - t183 * t610 + t185 * t608 - 0.5 * t655 + 0.5 * t656
+        + 0.5 * t673 - 0.5 * t674;
+    let t682 = 0.5 * t638 + 0.5 * t639 + 0.5 * t640 + 0.5 * t647 - 0.5 * t648
+        - 0.5 * t659 + 0.5 * t660 - 0.5 * t665 + 0.5 * t666;
+    let t683 = 0.5 * t641 + 0.5 * t642 + 0.5 * t643 + 0.5 * t649 - 0.5 * t650
+        - 0.5 * t661 + 0.5 * t662 - 0.5 * t667 + 0.5 * t668;
+    let t684 = 0.5 * t644 + 0.5 * t645 + 0.5 * t646 + 0.5 * t651 - 0.5 * t652
+        - 0.5 * t663 + 0.5 * t664 - 0.5 * t669 + 0.5 * t670;
+    let t685 = 0.5 * t654 - 0.5 * t653 - 0.5 * t671 + 0.5 * t672;
+    let t686 = 0.5 * t656 - 0.5 * t655 - 0.5 * t673 + 0.5 * t674;
+    let t687 = 0.5 * t658 - 0.5 * t657 - 0.5 * t675 + 0.5 * t676;
+    let t688 = p.m3 + t607;
+    let t689 = t154 + t608;
+    let t690 = t155 + t609;
+    let t691 = t156 + t610;
+    let t692 = t158 + t611;
+    let t693 = t159 + t612;
+    let t694 = t160 + t613;
+    let t695 = t161 + t614;
+    let t696 = t162 + t615;
+    let t697 = t163 + t616;
+    let t698 = t170 + t617;
+    let t699 = t171 + t618;
+    let t700 = t172 + t619;
+    let t701 = (2.0 * t167 - 2.0 * t168 + 2.0 * t173 - 2.0 * t139 * t170) + t620;
+    let t702 = (t129 * t148 - t127 * t150 + t128 * t152 - t129 * t151 - t140 * t170
+        - t139 * t171) + t621;
+    let t703 = (t127 * t149 - t128 * t148 + t128 * t153 - t129 * t152 - t141 * t170
+        - t139 * t172) + t622;
+    let t704 = (2.0 * t168 - 2.0 * t169 + 2.0 * t173 - 2.0 * t140 * t171) + t623;
+    let t705 = (t127 * t151 - t128 * t149 + t129 * t150 - t127 * t153 - t141 * t171
+        - t140 * t172) + t624;
+    let t706 = (2.0 * t169 - 2.0 * t167 + 2.0 * t173 - 2.0 * t141 * t172) + t625;
+    let t707 = (t127 * t158 + t128 * t159 + t129 * t160 + t132 * t155 - t131 * t156)
+        + t626;
+    let t708 = (t127 * t159 + t128 * t161 + t129 * t162 + t130 * t156 - t132 * t154)
+        + t627;
+    let t709 = (t127 * t160 + t128 * t162 + t129 * t163 + t131 * t154 - t130 * t155)
+        + t628;
+    let t710 = (p.m3 * t130 - t129 * t155 + t128 * t156) + t629;
+    let t711 = (p.m3 * t131 - t127 * t156 + t129 * t154) + t630;
+    let t712 = (p.m3 * t132 - t128 * t154 + t127 * t155) + t631;
+    let t713 = t24 * t692 + t28 * t693 + t32 * t694 + t126 * t690 - t125 * t691;
+    let t714 = t24 * t693 + t28 * t695 + t32 * t696 + t124 * t691 - t126 * t689;
+    let t715 = t24 * t694 + t28 * t696 + t32 * t697 + t125 * t689 - t124 * t690;
+    let t716 = t124 * t688 - t32 * t690 + t28 * t691;
+    let t717 = t125 * t688 - t24 * t691 + t32 * t689;
+    let t718 = t126 * t688 - t28 * t689 + t24 * t690;
+    let t719 = t24 * t701;
+    let t720 = t28 * t702;
+    let t721 = t32 * t703;
+    let t722 = t24 * t702;
+    let t723 = t28 * t704;
+    let t724 = t32 * t705;
+    let t725 = t24 * t703;
+    let t726 = t28 * t705;
+    let t727 = t32 * t706;
+    let t728 = t126 * t699;
+    let t729 = t125 * t700;
+    let t730 = t124 * t700;
+    let t731 = t126 * t698;
+    let t732 = t125 * t698;
+    let t733 = t124 * t699;
+    let t734 = t32 * t699;
+    let t735 = t28 * t700;
+    let t736 = t24 * t700;
+    let t737 = t32 * t698;
+    let t738 = t28 * t709;
+    let t739 = t32 * t708;
+    let t740 = t32 * t707;
+    let t741 = t24 * t709;
+    let t742 = t24 * t708;
+    let t743 = t28 * t707;
+    let t744 = t125 * t712;
+    let t745 = t126 * t711;
+    let t746 = t126 * t710;
+    let t747 = t124 * t712;
+    let t748 = t124 * t711;
+    let t749 = t125 * t710;
+    let t750 = t28 * t712;
+    let t751 = t32 * t711;
+    let t752 = t32 * t710;
+    let t753 = t24 * t712;
+    let t754 = 0.5 * t719 + 0.5 * t720 + 0.5 * t721 + 0.5 * t728 - 0.5 * t729
+        - 0.5 * t738 + 0.5 * t739 - 0.5 * t744 + 0.5 * t745;
+    let t755 = 0.5 * t722 + 0.5 * t723 + 0.5 * t724 + 0.5 * t730 - 0.5 * t731
+        - 0.5 * t740 + 0.5 * t741 - 0.5 * t746 + 0.5 * t747;
+    let t756 = 0.5 * t725 + 0.5 * t726 + 0.5 * t727 + 0.5 * t732 - 0.5 * t733
+        - 0.5 * t742 + 0.5 * t743 - 0.5 * t748 + 0.5 * t749;
+    let t757 = 0.5 * t735 - 0.5 * t734 - 0.5 * t750 + 0.5 * t751;
+    let t758 = 0.5 * t737 - 0.5 * t736 - 0.5 * t752 + 0.5 * t753;
+    let t759 = p.m2 + t688;
+    let t760 = t104 + t689;
+    let t761 = t105 + t690;
+    let t762 = t106 + t691;
+    let t763 = t109 + t693;
+    let t764 = t110 + t694;
+    let t765 = t112 + t696;
+    let t766 = t122 + t700;
+    let t767 = (dq1 * t98 - t80 * t100 + t81 * t102 - dq1 * t101 - t91 * t120
+        - t90 * t121) + t702;
+    let t768 = (t80 * t110 + t81 * t112 + dq1 * t113 + t83 * t104 - t82 * t105) + t709;
+    let t769 = (t80 * t105 - t81 * t104) + t712;
+    let t770 = t14
+        * ((t80 * t99 - t81 * t98 + t81 * t103 - dq1 * t102 - t92 * t120 - t90 * t122)
+            + t703);
+    let t771 = t13
+        * ((t80 * t101 - t81 * t99 + dq1 * t100 - t80 * t103 - t92 * t121 - t91 * t122)
+            + t705);
+    let t772 = t79 * (t120 + t698);
+    let t773 = t78 * (t121 + t699);
+    let t774 = t14 * ((t80 * t109 + t81 * t111 + dq1 * t112 + t82 * t106) + t708);
+    let t775 = t13 * ((t80 * t108 + t81 * t109 + dq1 * t110 - t83 * t106) + t707);
+    let t776 = t78 * ((p.m2 * t83 - t80 * t106 + dq1 * t104) + t711);
+    let t777 = t79 * ((p.m2 * t82 - dq1 * t105 + t81 * t106) + t710);
     [
-        (dq2 * t1054 + 0.5 * dq3 * t1 * t573 + dq4 * t1055 + dq5 * t1056 + dq6 * t1057
-            + dq7 * t1058) * v[0]
-            + (dq1 * t1054
-                + dq2
-                    * (t3 * (t0 * t372 - t1 * t387)
-                        + t7
-                            * (t9 * (t0 * t394 - t1 * t2 * t391) - t1 * t2 * t400
-                                + t0 * t404) + t6 * (t0 * t261 - t1 * t2 * t344)
-                        - t1 * (p.m2 * p.c2y * p.c2z - p.i2yz + t2 * t347)
-                        + t0
-                            * (t87 - p.i2xz - p.i3xy + p.m2 * p.c2x * p.c2z + t121 + t263
-                                - t264)) + dq3 * t1059 + dq4 * t1060 + dq5 * t1061
-                + dq6 * t1062 + dq7 * t1063) * v[1]
-            + (0.5 * t1064 + dq2 * t1059
-                + dq3
-                    * (t1 * t5 * (t2 * t405 - t3 * t320) + t1 * (t2 * t409 - t3 * t330))
-                + dq4 * t1065 + dq5 * t1066 + dq6 * t1067 + dq7 * t1068) * v[2]
-            + (dq1 * t1055 + dq2 * t1060 + dq3 * t1065
-                + dq4
-                    * (t1
-                        * (t7 * (t2 * t790 + t3 * t863) + t3 * t864
-                            + t2 * (t118 - t346 + t791)) + t0 * t865) + dq5 * t1069
-                + dq6 * t1070 + dq7 * t1071) * v[3]
-            + (dq1 * t1056 + dq2 * t1061 + dq3 * t1066 + dq4 * t1069
-                + dq5
-                    * (t1
-                        * (t2
-                            * (t408
-                                + t9
-                                    * (t4 * t613 - p.o3y * t7 * t61 - p.o5x * t5 * t7 * t71)
-                                + t4 * (t615 - t614) + t5 * t896 - t7 * t438) + t3 * t897)
-                        + t0 * t899) + dq6 * t1072 + dq7 * t1073) * v[4]
-            + (dq1 * t1057 + dq2 * t1062 + dq3 * t1067 + dq4 * t1070 + dq5 * t1072
-                + dq6
-                    * (t1
-                        * (t2
-                            * (t4 * (t652 + t7 * (t872 - t873 + t933)) + t5 * t934
-                                + t7 * (t339 - t291)) + t3 * t935) + t0 * t940)
-                + dq7 * t1074) * v[5]
-            + (dq1 * t1058 + dq2 * t1063 + dq3 * t1068 + dq4 * t1071 + dq5 * t1073
-                + dq6 * t1074
-                + dq7
-                    * (t1
-                        * (t2
-                            * (p.o3y * p.m7 * t6 * t48
-                                + t4 * (t6 * t978 + t7 * (t10 * t503 - t11 * t502))
-                                + t5 * t979 + p.o3y * p.m7 * t7 * t8 * t513) + t3 * t980)
-                        + t0 * t983)) * v[6],
-        (dq1 * (-0.5 * t571 - 0.5 * t572) + dq3 * t1075 + dq4 * t1076 + dq5 * t1077
-            + dq6 * t1078 + dq7 * t1079) * v[0]
-            + (dq3 * t1080 + dq4 * t1081 + dq5 * t1082 + dq6 * t1083 + dq7 * t1084)
-                * v[1]
-            + (dq1 * t1075 + dq2 * t1080 + dq3 * (t2 * t387 - t349) + dq4 * t1085
-                + dq5 * t1086 + dq6 * t1087 + dq7 * t1088) * v[2]
-            + (dq1 * t1076 + dq2 * t1081 + dq3 * t1085
-                + dq4
-                    * (t7 * (t3 * t580 + t2 * t863) + t2 * t864
-                        + t3 * (t104 - t430 + t582)) + dq5 * t1089 + dq6 * t1090
-                + dq7 * t1091) * v[3]
-            + (dq1 * t1077 + dq2 * t1082 + dq3 * t1086 + dq4 * t1089
-                + dq5
-                    * (t3
-                        * (t801
-                            + t9 * (t4 * t599 - p.o3y * t7 * t71 - p.o5x * t5 * t7 * t61)
-                            + t4 * t898 + t5 * (p.o5x * t6 * t54 - t7 * t552)
-                            - t7 * t399) + t2 * t897) + dq6 * t1092 + dq7 * t1093) * v[4]
-            + (dq1 * t1078 + dq2 * t1083 + dq3 * t1087 + dq4 * t1090 + dq5 * t1092
-                + dq6
-                    * (t2 * t935
-                        + t3
-                            * (t4 * t939 + t5 * (t8 * t556 - t9 * t558)
-                                + t7 * (t290 - t340))) + dq7 * t1094) * v[5]
-            + (dq1 * t1079 + dq2 * t1084 + dq3 * t1088 + dq4 * t1091 + dq5 * t1093
-                + dq6 * t1094
-                + dq7
-                    * (t3
-                        * (p.o3y * p.m7 * t6 * t66 + t4 * t982
-                            + t5
-                                * (t757 + p.o5x * p.m7 * t6 * t48
-                                    + t8 * (t783 + p.o7x * p.m7 * t48))
-                            + p.o3y * p.m7 * t7 * t8 * t123) + t2 * t980)) * v[6],
-        (dq2 * t1095 - 0.5 * t1064 + dq4 * t1096 + dq5 * t1097 + dq6 * t1098
-            + dq7 * t1099) * v[0]
-            + (dq1 * t1095 + dq2 * (-0.5 * t984 - 0.5 * t985) + dq4 * t1100 + dq5 * t1101
-                + dq6 * t1102 + dq7 * t1103) * v[1]
-            + (dq4 * t1104 + dq5 * t1105 + dq6 * t1106 + dq7 * t1107) * v[2]
-            + (dq1 * t1096 + dq2 * t1100 + dq3 * t1104 + dq4 * t865 + dq5 * t1108
-                + dq6 * t1109 + dq7 * t1110) * v[3]
-            + (dq1 * t1097 + dq2 * t1101 + dq3 * t1105 + dq4 * t1108 + dq5 * t899
-                + dq6 * t1111 + dq7 * t1112) * v[4]
-            + (dq1 * t1098 + dq2 * t1102 + dq3 * t1106 + dq4 * t1109 + dq5 * t1111
-                + dq6 * t940 + dq7 * t1113) * v[5]
-            + (dq1 * t1099 + dq2 * t1103 + dq3 * t1107 + dq4 * t1110 + dq5 * t1112
-                + dq6 * t1113 + dq7 * t983) * v[6],
-        (dq1 * (t577 - 0.5 * t574 - 0.5 * t576 - 0.5 * t590 + t591) + dq2 * t1114
-            + dq3 * t1115 + dq5 * t1116 + dq6 * t1117 + dq7 * t1118) * v[0]
-            + (dq1 * t1114 + dq2 * (t988 - 0.5 * t986 - 0.5 * t987 - t989) + dq3 * t1119
-                + dq5 * t1120 + dq6 * t1121 + dq7 * t1122) * v[1]
-            + (dq1 * t1115 + dq2 * t1119 + dq3 * (t577 - 0.5 * t574 - 0.5 * t576 + t591)
-                + dq5 * t1123 + dq6 * t1124 + dq7 * t1125) * v[2]
-            + (dq5 * t1126 + dq6 * t1127 + dq7 * t1128) * v[3]
-            + (dq1 * t1116 + dq2 * t1120 + dq3 * t1123 + dq4 * t1126
-                + dq5 * (t6 * t359 - t7 * t366) + dq6 * t1129 + dq7 * t1130) * v[4]
-            + (dq1 * t1117 + dq2 * t1121 + dq3 * t1124 + dq4 * t1127 + dq5 * t1129
-                + dq6 * (t205 + t655 - t656 + t6 * t938) + dq7 * t1131) * v[5]
-            + (dq1 * t1118 + dq2 * t1122 + dq3 * t1125 + dq4 * t1128 + dq5 * t1130
-                + dq6 * t1131 + dq7 * (t7 * t978 + t6 * t981 + p.o5x * p.m7 * t9 * t123))
-                * v[6],
-        (dq1 * (t605 - t113 - 0.5 * t604 - 0.5 * t625 - t627 + t628) + dq2 * t1132
-            + dq3 * t1133 + dq4 * t1134 + dq6 * t1135 + dq7 * t1136) * v[0]
-            + (dq1 * t1132
-                + dq2
-                    * (t992 - t595 - 0.5 * t606 - 0.5 * t990 - 0.5 * t991 + t993 + t994)
-                + dq3 * t1137 + dq4 * t1138 + dq6 * t1139 + dq7 * t1140) * v[1]
-            + (dq1 * t1133 + dq2 * t1137 + dq3 * (t605 - t113 - 0.5 * t604 - t627 + t628)
-                + dq4 * t1141 + dq6 * t1142 + dq7 * t1143) * v[2]
-            + (dq1 * t1134 + dq2 * t1138 + dq3 * t1141
-                + dq4 * (t994 - t595 - 0.5 * t606 - 0.5 * t609) + dq6 * t1144
-                + dq7 * t1145) * v[3] + (dq6 * t1146 + dq7 * t1147) * v[4]
-            + (dq1 * t1135 + dq2 * t1139 + dq3 * t1142 + dq4 * t1144 + dq5 * t1146
-                + dq6 * t811 + dq7 * t1148) * v[5]
-            + (dq1 * t1136 + dq2 * t1140 + dq3 * t1143 + dq4 * t1145 + dq5 * t1147
-                + dq6 * t1148 + dq7 * (t711 + p.o7x * p.m7 * t8 * t66)) * v[6],
-        (dq1 * (t682 - 0.5 * t631 - 0.5 * t648 - 0.5 * t649 - 0.5 * t680 + t683)
-            + dq2 * t1149 + dq3 * t1150 + dq4 * t1151 + dq5 * t1152 + dq7 * t1153) * v[0]
-            + (dq1 * t1149
-                + dq2
-                    * (t937 - 0.5 * t653 - t936 - 0.5 * t995 - t996 - t997 - t998 - t999)
-                + dq3 * t1154 + dq4 * t1155 + dq5 * t1156 + dq7 * t1157) * v[1]
-            + (dq1 * t1150 + dq2 * t1154
-                + dq3 * (t682 - 0.5 * t631 - 0.5 * t648 - 0.5 * t649 + t683)
-                + dq4 * t1158 + dq5 * t1159 + dq7 * t1160) * v[2]
-            + (dq1 * t1151 + dq2 * t1155 + dq3 * t1158
-                + dq4 * (t937 - 0.5 * t653 - t936 - t998 - t999) + dq5 * t1161
-                + dq7 * t1162) * v[3]
-            + (dq1 * t1152 + dq2 * t1156 + dq3 * t1159 + dq4 * t1161
-                + dq5 * (-0.5 * t629 - 0.5 * t631) + dq7 * t1163) * v[4]
-            + dq7 * t1164 * v[5]
-            + (dq1 * t1153 + dq2 * t1157 + dq3 * t1160 + dq4 * t1162 + dq5 * t1163
-                + dq6 * t1164 + dq7 * t699) * v[6],
-        (dq1 * (-0.5 * t692 - 0.5 * t724 - 0.5 * t780 - t781 - t782 - t783 - 0.5 * t784)
-            + dq2 * t1165 + dq3 * t1166 + dq4 * t1167 + dq5 * t1168 + dq6 * t1169) * v[0]
-            + (dq1 * t1165
-                + dq2
-                    * (t686 - 0.5 * t694 + t709 + t881 - 0.5 * t1000 - 0.5 * t1001
-                        - t1002 - t1003 - 0.5 * t1004) + dq3 * t1170 + dq4 * t1171
-                + dq5 * t1172 + dq6 * t1173) * v[1]
-            + (dq1 * t1166 + dq2 * t1170
-                + dq3 * (-0.5 * t692 - 0.5 * t724 - t781 - t782 - t783 - 0.5 * t784)
-                + dq4 * t1174 + dq5 * t1175 + dq6 * t1176) * v[2]
-            + (dq1 * t1167 + dq2 * t1171 + dq3 * t1174
-                + dq4 * (t686 - 0.5 * t694 + t709 - 0.5 * t753 + t881 - 0.5 * t1004)
-                + dq5 * t1177 + dq6 * t1178) * v[3]
-            + (dq1 * t1168 + dq2 * t1172 + dq3 * t1175 + dq4 * t1177
-                + dq5 * (-0.5 * t692 - 0.5 * t784) + dq6 * t1179) * v[4]
-            + (dq1 * t1169 + dq2 * t1173 + dq3 * t1176 + dq4 * t1178 + dq5 * t1179
-                + dq6 * (t686 - 0.5 * t694 - 0.5 * t702)) * v[5],
+        (0.5
+            * (2.0 * p.m1 * (t76 * (-dq1 * t77) + t77 * (dq1 * t76))
+                + ((2.0 * t119 - 2.0 * t117 + 2.0 * t123 - 2.0 * t92 * t122) + t706)))
+            * v[0]
+            + (t84 * t764 + t85 * t765 + t86 * (t113 + t697) + t88 * t760 - t87 * t761
+                + 0.5 * t770 + 0.5 * t771 + 0.5 * t772 - 0.5 * t773 + 0.5 * t774
+                - 0.5 * t775 + 0.5 * t776 - 0.5 * t777) * v[1]
+            + (t133 * t694 + t134 * t696 + t135 * t697 + t137 * t689 - t136 * t690
+                + 0.5 * t725 + 0.5 * t726 + 0.5 * t727 + 0.5 * t732 - 0.5 * t733
+                + 0.5 * t742 - 0.5 * t743 + 0.5 * t748 - 0.5 * t749) * v[2] + t679 * v[3]
+            + t597 * v[4] + t515 * v[5] + t433 * v[6],
+        (0.5 * t770 + 0.5 * t771 + 0.5 * t772 - 0.5 * t773 - 0.5 * t774 + 0.5 * t775
+            - 0.5 * t776 + 0.5 * t777) * v[0]
+            + (t84 * (t14 * (t108 + t692) + t13 * t763 - t79 * t762)
+                + t85 * (t14 * t763 + t13 * (t111 + t695) + t78 * t762)
+                + t86 * (t14 * t764 + t13 * t765 + t79 * t760 - t78 * t761)
+                + t87 * (t78 * t759 + t13 * t762) + t88 * (t79 * t759 - t14 * t762)
+                + t89 * (t14 * t761 - t13 * t760)
+                + t14
+                    * (0.5 * t14
+                        * ((2.0 * t117 - 2.0 * t118 + 2.0 * t123 - 2.0 * t90 * t120)
+                            + t701) + 0.5 * t13 * t767 - 0.5 * t79 * t766
+                        - 0.5 * t13 * t768 - 0.5 * t79 * t769)
+                + t13
+                    * (0.5 * t14 * t767
+                        + 0.5 * t13
+                            * ((2.0 * t118 - 2.0 * t119 + 2.0 * t123 - 2.0 * t91 * t121)
+                                + t704) + 0.5 * t78 * t766 + 0.5 * t14 * t768
+                        + 0.5 * t78 * t769) + t78 * (0.5 * t13 * t766 - 0.5 * t13 * t769)
+                + t79 * (0.5 * t14 * t769 - 0.5 * t14 * t766)) * v[1]
+            + (t14
+                * (t133 * t692 + t134 * t693 + t135 * t694 + t138 * t690 - t137 * t691
+                    + 0.5 * t719 + 0.5 * t720 + 0.5 * t721 + 0.5 * t728 - 0.5 * t729
+                    + 0.5 * t738 - 0.5 * t739 + 0.5 * t744 - 0.5 * t745)
+                + t13
+                    * (t133 * t693 + t134 * t695 + t135 * t696 + t136 * t691
+                        - t138 * t689 + 0.5 * t722 + 0.5 * t723 + 0.5 * t724 + 0.5 * t730
+                        - 0.5 * t731 + 0.5 * t740 - 0.5 * t741 + 0.5 * t746 - 0.5 * t747)
+                + t78
+                    * (t136 * t688 - t135 * t690 + t134 * t691 - 0.5 * t734 + 0.5 * t735
+                        + 0.5 * t750 - 0.5 * t751)
+                + t79
+                    * (t137 * t688 - t133 * t691 + t135 * t689 - 0.5 * t736 + 0.5 * t737
+                        + 0.5 * t752 - 0.5 * t753)) * v[2]
+            + (t14 * t677 + t13 * t678 + t78 * t680 + t79 * t681) * v[3]
+            + (t14 * t595 + t13 * t596 + t78 * t598 + t79 * t599) * v[4]
+            + (t14 * t513 + t13 * t514 + t78 * t516 + t79 * t517) * v[5]
+            + (t14 * t431 + t13 * t432 + t78 * t434 + t79 * t435) * v[6],
+        t756 * v[0]
+            + (t84 * t713 + t85 * t714 + t86 * t715 + t87 * t716 + t88 * t717
+                + t89 * t718 + t14 * t754 + t13 * t755 + t78 * t757 + t79 * t758) * v[1]
+            + (t133 * t713 + t134 * t714 + t135 * t715 + t136 * t716 + t137 * t717
+                + t138 * t718 + t24 * t754 + t28 * t755 + t32 * t756 + t124 * t757
+                + t125 * t758
+                + t126
+                    * (0.5 * t24 * t699 - 0.5 * t28 * t698 - 0.5 * t24 * t711
+                        + 0.5 * t28 * t710)) * v[2]
+            + (t24 * t677 + t28 * t678 + t32 * t679 + t124 * t680 + t125 * t681
+                + t126
+                    * (t188 * t607 - t184 * t608 + t183 * t609 - 0.5 * t657 + 0.5 * t658
+                        + 0.5 * t675 - 0.5 * t676)) * v[3]
+            + (t24 * t595 + t28 * t596 + t32 * t597 + t124 * t598 + t125 * t599
+                + t126 * t600) * v[4]
+            + (t24 * t513 + t28 * t514 + t32 * t515 + t124 * t516 + t125 * t517
+                + t126 * t518) * v[5]
+            + (t24 * t431 + t28 * t432 + t32 * t433 + t124 * t434 + t125 * t435
+                + t126 * t436) * v[6],
+        t684 * v[0]
+            + (t84 * t632 + t85 * t633 + t86 * t634 + t87 * t635 + t88 * t636
+                + t89 * t637 + t14 * t682 + t13 * t683 + t78 * t685 + t79 * t686) * v[1]
+            + (t133 * t632 + t134 * t633 + t135 * t634 + t136 * t635 + t137 * t636
+                + t138 * t637 + t24 * t682 + t28 * t683 + t32 * t684 + t124 * t685
+                + t125 * t686 + t126 * t687) * v[2]
+            + (t183 * t632 + t184 * t633 + t185 * t634 + t186 * t635 + t187 * t636
+                + t188 * t637 + t36 * t682 + t40 * t683 + t44 * t684 + t174 * t685
+                + t175 * t686 + t176 * t687) * v[3]
+            + (t36 * t595 + t40 * t596 + t44 * t597 + t174 * t598 + t175 * t599
+                + t176 * t600) * v[4]
+            + (t36 * t513 + t40 * t514 + t44 * t515 + t174 * t516 + t175 * t517
+                + t176 * t518) * v[5]
+            + (t36 * t431 + t40 * t432 + t44 * t433 + t174 * t434 + t175 * t435
+                + t176 * t436) * v[6],
+        t603 * v[0]
+            + (t84 * t550 + t85 * t551 + t86 * t552 + t87 * t553 + t88 * t554
+                + t89 * t555 + t14 * t601 + t13 * t602 + t78 * t604 + t79 * t605) * v[1]
+            + (t133 * t550 + t134 * t551 + t135 * t552 + t136 * t553 + t137 * t554
+                + t138 * t555 + t24 * t601 + t28 * t602 + t32 * t603 + t124 * t604
+                + t125 * t605 + t126 * t606) * v[2]
+            + (t183 * t550 + t184 * t551 + t185 * t552 + t186 * t553 + t187 * t554
+                + t188 * t555 + t36 * t601 + t40 * t602 + t44 * t603 + t174 * t604
+                + t175 * t605 + t176 * t606) * v[3]
+            + (t233 * t550 + t234 * t551 + t235 * t552 + t236 * t553 + t237 * t554
+                + t238 * t555 + t35 * t601 + t39 * t602 + t43 * t603 + t224 * t604
+                + t225 * t605 + t226 * t606) * v[4]
+            + (t35 * t513 + t39 * t514 + t43 * t515 + t224 * t516 + t225 * t517
+                + t226 * t518) * v[5]
+            + (t35 * t431 + t39 * t432 + t43 * t433 + t224 * t434 + t225 * t435
+                + t226 * t436) * v[6],
+        t521 * v[0]
+            + (t84 * t468 + t85 * t469 + t86 * t470 + t87 * t471 + t88 * t472
+                + t89 * t473 + t14 * t519 + t13 * t520 + t78 * t522 + t79 * t523) * v[1]
+            + (t133 * t468 + t134 * t469 + t135 * t470 + t136 * t471 + t137 * t472
+                + t138 * t473 + t24 * t519 + t28 * t520 + t32 * t521 + t124 * t522
+                + t125 * t523 + t126 * t524) * v[2]
+            + (t183 * t468 + t184 * t469 + t185 * t470 + t186 * t471 + t187 * t472
+                + t188 * t473 + t36 * t519 + t40 * t520 + t44 * t521 + t174 * t522
+                + t175 * t523 + t176 * t524) * v[3]
+            + (t233 * t468 + t234 * t469 + t235 * t470 + t236 * t471 + t237 * t472
+                + t238 * t473 + t35 * t519 + t39 * t520 + t43 * t521 + t224 * t522
+                + t225 * t523 + t226 * t524) * v[4]
+            + (t283 * t468 + t284 * t469 + t285 * t470 + t286 * t471 + t287 * t472
+                + t288 * t473 + t57 * t519 + t60 * t520 + t63 * t521 + t274 * t522
+                + t275 * t523 + t276 * t524) * v[5]
+            + (t57 * t431 + t60 * t432 + t63 * t433 + t274 * t434 + t275 * t435
+                + t276 * t436) * v[6],
+        t439 * v[0]
+            + (t84 * t386 + t85 * t387 + t86 * t388 + t87 * t389 + t88 * t390
+                + t89 * t391 + t14 * t437 + t13 * t438 + t78 * t440 + t79 * t441) * v[1]
+            + (t133 * t386 + t134 * t387 + t135 * t388 + t136 * t389 + t137 * t390
+                + t138 * t391 + t24 * t437 + t28 * t438 + t32 * t439 + t124 * t440
+                + t125 * t441 + t126 * t442) * v[2]
+            + (t183 * t386 + t184 * t387 + t185 * t388 + t186 * t389 + t187 * t390
+                + t188 * t391 + t36 * t437 + t40 * t438 + t44 * t439 + t174 * t440
+                + t175 * t441 + t176 * t442) * v[3]
+            + (t233 * t386 + t234 * t387 + t235 * t388 + t236 * t389 + t237 * t390
+                + t238 * t391 + t35 * t437 + t39 * t438 + t43 * t439 + t224 * t440
+                + t225 * t441 + t226 * t442) * v[4]
+            + (t283 * t386 + t284 * t387 + t285 * t388 + t286 * t389 + t287 * t390
+                + t288 * t391 + t57 * t437 + t60 * t438 + t63 * t439 + t274 * t440
+                + t275 * t441 + t276 * t442) * v[5],
     ]
 }
 /// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
 pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
+    let q1 = q[0];
     let q2 = q[1];
     let q3 = q[2];
     let q4 = q[3];
     let q5 = q[4];
     let q6 = q[5];
     let q7 = q[6];
-    let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = q7.cos();
-    let t11 = q7.sin();
-    let t12 = p.o7x * t9;
-    let t13 = p.c2y * p.c2y;
-    let t14 = p.c2x * p.c2x;
-    let t15 = p.c3y * p.c3y;
-    let t16 = p.c3x * p.c3x;
-    let t17 = p.m3 * (t15 + t16);
-    let t18 = p.o4x * t4;
-    let t19 = p.o3y * t4;
-    let t20 = p.o4x * t5;
-    let t21 = p.c4y * p.c4y;
-    let t22 = p.c4x * p.c4x;
-    let t23 = p.c5x * t6;
-    let t24 = p.c5y * p.c5y;
-    let t25 = p.c5x * p.c5x;
-    let t26 = p.m5 * (t24 + t25);
-    let t27 = p.o5x * t6 * t8;
-    let t28 = p.o5y * t9;
-    let t29 = p.o5y * t8;
-    let t30 = p.c6y * p.c6y;
-    let t31 = p.c6x * p.c6x;
-    let t32 = p.m6 * (t30 + t31);
-    let t33 = p.o7x * t10;
-    let t34 = p.c7x * t10;
-    let t35 = p.c7y * t11;
-    let t36 = p.c7y * p.c7y;
-    let t37 = p.c7x * p.c7x;
-    let t38 = p.c7z * p.c7z;
-    let t39 = p.i7zz + p.m7 * (t36 + t37);
-    let t40 = p.m6 * p.c6x * p.c6y;
-    let t41 = p.m5 * (t25 - t24);
-    let t42 = p.c6z * p.c6z;
-    let t43 = p.m6 * (t31 - t42);
-    let t44 = p.m7 * p.c7y * (-p.c7x - t33);
-    let t45 = p.m6 * p.c6x * p.c6z;
-    let t46 = p.c7x * t11;
-    let t47 = p.c7y * t10;
-    let t48 = -t46 - t47;
-    let t49 = p.m6 * p.c6y * p.c6z;
-    let t50 = p.m5 * p.c5x * p.c5y;
-    let t51 = p.m5 * p.c5y;
-    let t52 = p.m6 * p.c6z;
-    let t53 = p.m7 * t48 + t51 - t52;
-    let t54 = p.o5x * t53;
-    let t55 = p.o5x * (-p.o5x - 2.0 * t23);
-    let t56 = p.o5y * (p.o5y + 2.0 * p.c5z);
-    let t57 = p.c5z * p.c5z;
-    let t58 = p.m6 * p.c6y;
-    let t59 = p.m7 * p.c7z;
-    let t60 = t58 - t59;
-    let t61 = p.o5y * t60;
-    let t62 = p.m6 * p.c6x;
-    let t63 = p.m7 * (t35 - p.o7x - t34) - t62;
-    let t64 = p.o5x * t63;
-    let t65 = t46 + t47;
-    let t66 = p.o5y * t53;
-    let t67 = p.m5 * p.c5y * p.c5z;
-    let t68 = -p.m5 - p.m6 - p.m7;
-    let t69 = p.o5y * t68;
-    let t70 = t59 - t58;
-    let t71 = p.m5 * p.c5z;
-    let t72 = p.m4 * p.c4x * p.c4y;
-    let t73 = p.m4 * p.c4y;
-    let t74 = p.m5 * (t24 - t25);
-    let t75 = p.m6 * (t42 - t31);
-    let t76 = p.m7 * p.c7y * (p.c7x + t33);
-    let t77 = t52 - t51 + p.m7 * t65;
-    let t78 = p.o4x * t4 * t77;
-    let t79 = p.o5x * t77;
-    let t80 = p.m4 * p.c4x;
-    let t81 = p.c4z * p.c4z;
-    let t82 = p.o5y * t77;
-    let t83 = p.o5x * t4 * t53;
-    let t84 = p.m4 * p.c4x * p.c4z;
-    let t85 = p.m3 * p.c3x * p.c3y;
-    let t86 = p.o5y * (-p.o5y - 2.0 * p.c5z);
-    let t87 = p.o5y * t70;
-    let t88 = t62 + p.m7 * (p.o7x + t34 - t35);
-    let t89 = p.o5x * t88;
-    let t90 = p.m5 + p.m6 + p.m7;
-    let t91 = p.o5y * t90;
-    let t92 = p.o4x * t4 * t53;
-    let t93 = p.o5x * p.o5x;
-    let t94 = p.o5y * p.o5y;
-    let t95 = p.o3y * p.o3y;
-    let t96 = p.o4x * p.o4x;
-    let t97 = p.o3y * (p.o3y - 2.0 * p.c3z);
-    let t98 = p.c3z * p.c3z;
-    let t99 = p.o3y * t4 * t60;
-    let t100 = p.o3y * (p.m3 * p.c3y - p.m4 * p.c4z);
-    let t101 = p.m4 * p.c4y * p.c4z;
-    let t102 = t101 - p.i4yz;
-    let t103 = t4 * t102;
-    let t104 = p.m3 * p.c3y * p.c3z;
-    let t105 = p.o7x * (p.o7x + 2.0 * t34 - 2.0 * t35);
-    let t106 = p.m6 * (t31 + t42);
-    let t107 = p.o5x * t4 * t77;
-    let t108 = p.o3y * t4 * t70;
-    let t109 = p.o5x * t60;
-    let t110 = p.o3y * t70;
-    let t111 = p.o5x * t70;
-    let t112 = p.o4x * t70;
-    let t113 = t19 - p.o5y + t20;
-    let t114 = p.i4yz - t101;
-    let t115 = t5 * t114;
-    let t116 = p.o5x * t6 * t70;
-    let t117 = p.o5x - p.o3y * t5 + t18;
-    let t118 = t5 * t102;
-    let t119 = p.o5x * t6 * t60;
-    let t120 = p.m7 * (t36 + t37 + t105);
-    let t121 = t35 - t34;
-    let t122 = p.i7yy - p.i7xx + p.m7 * (t37 - t36);
-    let t123 = t11 * t122;
-    let t124 = p.m7 * p.c7x * p.c7y;
-    let t125 = t124 - p.i7xy;
-    let t126 = t10 * t125;
-    let t127 = p.o7x * p.m7 * p.c7y;
-    let t128 = t11 * (t123 + 2.0 * t126 + 2.0 * t127);
-    let t129 = p.o7x * (-p.o7x - 2.0 * t34);
-    let t130 = p.i6xx - p.i6yy + p.i7xx - p.i7zz + p.m6 * (t30 - t31) + t128
-        + p.m7 * (t38 - t37 + t129);
-    let t131 = t9 * t130;
-    let t132 = p.m7 * p.c7x * p.c7z;
-    let t133 = t132 - p.i7xz;
-    let t134 = t10 * t133;
-    let t135 = p.m7 * p.c7y * p.c7z;
-    let t136 = p.i7yz - t135;
-    let t137 = t11 * t136;
-    let t138 = p.o7x * p.m7 * p.c7z;
-    let t139 = p.i6xy - t40 + t134 + t137 + t138;
-    let t140 = t8 * t139;
-    let t141 = t131 + 2.0 * t140;
-    let t142 = t9 * t141;
-    let t143 = p.i7xx - p.i7yy + p.m7 * (t36 - t37);
-    let t144 = t11 * t143;
-    let t145 = p.i7xy - t124;
-    let t146 = t10 * t145;
-    let t147 = t11 * (t144 - t127 + 2.0 * t146);
-    let t148 = p.o7x * (p.o7x + 2.0 * t34);
-    let t149 = p.m7 * (t37 - t36 + t148);
-    let t150 = p.i5yy - p.i5xx - p.i6xx + p.i6zz - p.i7xx + p.i7yy + t41 + t43 + t142
-        + 2.0 * t147 + t149;
-    let t151 = t7 * t150;
-    let t152 = t10 * t143;
-    let t153 = t11 * t125;
-    let t154 = p.o7x * p.m7 * p.c7x;
-    let t155 = p.i6xz + p.i7xy + t44 - t45 + t11 * (t152 + 2.0 * t153 - t154);
-    let t156 = t8 * t155;
-    let t157 = t10 * t136;
-    let t158 = p.i7xz - t132;
-    let t159 = t11 * t158;
-    let t160 = t49 - p.i6yz + t157 + t159;
-    let t161 = t9 * t160;
-    let t162 = t50 - p.i5xy + t156 + t161;
-    let t163 = t6 * t162;
-    let t164 = t11 * (t144 - 2.0 * t127 + 2.0 * t146);
-    let t165 = p.i6yy - p.i6xx - p.i7xx + p.i7zz + p.m6 * (t31 - t30) + t164
-        + p.m7 * (t37 - t38 + t148);
-    let t166 = t9 * t165;
-    let t167 = t10 * t158;
-    let t168 = t135 - p.i7yz;
-    let t169 = t11 * t168;
-    let t170 = t40 - p.i6xy - t138 + t167 + t169;
-    let t171 = t8 * t170;
-    let t172 = p.o5y * t88;
-    let t173 = t11 * (t123 + 2.0 * t126 + 2.0 * p.m7 * p.c7y * (p.o7x + t27));
-    let t174 = p.m7 * (-p.o7x - t34) - t62;
-    let t175 = t8 * (t61 + p.o5x * t6 * t174);
-    let t176 = p.i4xx - p.i4yy + p.i5xx - p.i5zz + p.i6xx - p.i6yy + p.i7xx - p.i7zz
-        + p.m5 * (t55 - t25 + t56 + t57) + p.m4 * (t21 - t22)
-        + t7 * (2.0 * t54 + t151 + 2.0 * t163)
-        + 2.0 * t9 * (t119 + t166 + 2.0 * t171 + t172) + t173 + 2.0 * t175
-        + p.m7 * (t38 - t37 - t93 + t94 + t129) + p.m6 * (t30 - t31 - t93 + t94);
-    let t177 = t8 * t130;
-    let t178 = t9 * t170;
-    let t179 = t61 + t177 + 2.0 * t178;
-    let t180 = t6 * t179;
-    let t181 = t7 * t155;
-    let t182 = p.o5y * t63;
-    let t183 = p.o5y * t8 * t63;
-    let t184 = p.m5 * p.c5x * (-p.o5y - p.c5z);
-    let t185 = p.i5xz + p.i6xy - t40 + t134 + t137 + t138 + t183 + t184;
-    let t186 = t6 * t185;
-    let t187 = t10 * t168;
-    let t188 = t11 * t133;
-    let t189 = p.i6yz - t49 + t187 + t188;
-    let t190 = t8 * t189;
-    let t191 = t7 * (t66 - p.i5yz + t67 + t190);
-    let t192 = p.o5x * t8 * t70;
-    let t193 = p.o5x * (t69 - t71);
-    let t194 = p.i4xy - t72 + t9 * (t64 + t180 + t181) + t186 + t191 + t192 + t193;
-    let t195 = p.o4x * t9 * t63;
-    let t196 = p.o4x * t8 * t70;
-    let t197 = t69 - t71 - t73;
-    let t198 = p.o4x * t197;
-    let t199 = t5 * t176 + 2.0 * t4 * t194 + 2.0 * t195 + 2.0 * t196 + 2.0 * t198;
-    let t200 = t5 * t199;
-    let t201 = t166 + 2.0 * t171;
-    let t202 = t11 * (t123 + 2.0 * t126 + t127);
-    let t203 = p.m7 * (t36 - t37 + t129);
-    let t204 = p.i5xx - p.i5yy + p.i6xx - p.i6zz + p.i7xx - p.i7yy + t74 + t75
-        + t9 * t201 + 2.0 * t202 + t203;
-    let t205 = t7 * t204;
-    let t206 = t10 * t122;
-    let t207 = t11 * t145;
-    let t208 = t45 - p.i6xz - p.i7xy + t76 + t11 * (t154 + t206 + 2.0 * t207);
-    let t209 = t8 * t208;
-    let t210 = t9 * t189;
-    let t211 = p.i5xy - t50 + t209 + t210;
-    let t212 = t6 * t211;
-    let t213 = t9 * (t131 + 2.0 * t140 + 2.0 * t6 * (t111 + p.o4x * t4 * t70));
-    let t214 = p.o4x * t4 * t88;
-    let t215 = p.o5x * t90;
-    let t216 = t80 + t215;
-    let t217 = p.o4x * t216;
-    let t218 = p.i3yy - p.i3xx - p.i4xx + p.i4zz - p.i5xx + p.i5yy - p.i6xx + p.i6zz
-        - p.i7xx + p.i7yy + p.m3 * (t16 - t15) + 2.0 * t147 + t200
-        + 2.0 * t7 * (t78 + t79 + t205 + 2.0 * t212) + t213
-        + 2.0 * t6 * (t8 * (t89 + t214) + p.m5 * p.c5x * (p.o5x + t18))
-        + 2.0 * p.o4x * t4 * t216 + p.m7 * (t37 - t36 + t93 + t96 + t148)
-        + p.m5 * (t25 - t24 + t93 + t96) + p.m6 * (t31 - t42 + t93 + t96)
-        + p.m4 * (t22 - t81 + t96);
-    let t219 = p.o5x * t8 * t88;
-    let t220 = p.o5x * t9 * t70;
-    let t221 = p.o5x * p.m5 * p.c5x;
-    let t222 = t6 * t150 + 2.0 * t7 * t211 + t219 + t220 + t221;
-    let t223 = t4 * t222;
-    let t224 = p.i5xz + p.i6xy - t40 + t134 + t137 + t138 + t183 + t184 + t9 * t179;
-    let t225 = t5 * t224;
-    let t226 = p.o4x * t8 * t88;
-    let t227 = p.o4x * t9 * t70;
-    let t228 = p.o4x * p.m5 * p.c5x;
-    let t229 = t9 * t208;
-    let t230 = t8 * t160;
-    let t231 = p.i5yz - t67 + t82 + t229 + t230;
-    let t232 = t5 * t231;
-    let t233 = p.o4x * t53 + t83 + t232;
-    let t234 = p.i4xz - p.i5xy + t50 - t84 + t156 + t161;
-    let t235 = t4 * t234;
-    let t236 = p.o4x * p.m4 * p.c4z;
-    let t237 = t7 * (2.0 * t79 + t205 + 2.0 * t212);
-    let t238 = t62 + p.m7 * (p.o7x + t34);
-    let t239 = p.i4yy - p.i4xx - p.i5xx + p.i5zz - p.i6xx + p.i6yy - p.i7xx + p.i7zz
-        + p.m5 * (t25 - t57 + p.o5x * (p.o5x + 2.0 * t23) + t86) + p.m4 * (t22 - t21)
-        + t237 + 2.0 * t9 * (t116 + t131 + 2.0 * t140 + t182)
-        + t11 * (t144 + 2.0 * t146 + 2.0 * p.m7 * p.c7y * (-p.o7x - t27))
-        + 2.0 * t8 * (t87 + p.o5x * t6 * t238) + p.m7 * (t37 - t38 + t93 - t94 + t148)
-        + p.m6 * (t31 - t30 + t93 - t94);
-    let t240 = t5 * t239;
-    let t241 = t8 * t165;
-    let t242 = t9 * t139;
-    let t243 = t87 + t241 + 2.0 * t242;
-    let t244 = t6 * t243;
-    let t245 = t7 * t208;
-    let t246 = p.o5y * t8 * t88;
-    let t247 = p.m5 * p.c5x * (p.o5y + p.c5z);
-    let t248 = t6 * (t40 - p.i5xz - p.i6xy - t138 + t167 + t169 + t246 + t247);
-    let t249 = t7 * (p.i5yz - t67 + t82 + t230);
-    let t250 = p.o5x * t8 * t60;
-    let t251 = p.o5x * (t71 + t91);
-    let t252 = t72 - p.i4xy + t9 * (t89 + t244 + t245) + t248 + t249 + t250 + t251;
-    let t253 = t4 * t252;
-    let t254 = p.o3y * t8 * t63;
-    let t255 = p.o3y * p.m5 * p.c5x;
-    let t256 = t6 * (t254 + p.o3y * t9 * t60 - t255);
-    let t257 = p.o3y * t7 * t53;
-    let t258 = p.o4x * t9 * t88;
-    let t259 = p.o4x * t8 * t60;
-    let t260 = t71 + t73 + t91;
-    let t261 = p.o4x * t260;
-    let t262 = p.o5x * t68;
-    let t263 = t262 - t80;
-    let t264 = p.o3y * t263;
-    let t265 = p.o3y * t197;
-    let t266 = p.m5 * p.c5x * t6;
-    let t267 = t262 - t80 - t266;
-    let t268 = t6 * (t226 + t227 + t228);
-    let t269 = p.o4x * t7 * t77;
-    let t270 = p.o3y * t9 * t88;
-    let t271 = p.o3y * t8 * t60;
-    let t272 = p.o3y * t260;
-    let t273 = t217 + t4 * t239 + 2.0 * t5 * t194 + t268 + t269 + t270 + t271 + t272;
-    let t274 = t9 * (t89 + t214 + t245 + t6 * (t87 + t99 + t241 + 2.0 * t242));
-    let t275 = t4 * (t257 + t261 + t8 * (p.o4x * t60 + p.o3y * t6 * t63) + p.o3y * t267);
-    let t276 = p.m3 * p.c3x;
-    let t277 = p.o3y * (p.o4x * (-p.m4 - p.m5 - p.m6 - p.m7) - t276);
-    let t278 = p.m3 * p.c3x * p.c3z;
-    let t279 = p.o5x * t8 * t63;
-    let t280 = p.o5x * t9 * t60;
-    let t281 = t6 * t204 - t221 + 2.0 * t7 * t162 + t279 + t280;
-    let t282 = p.o3y * t8 * t88;
-    let t283 = p.o3y * t9 * t70;
-    let t284 = t255 + t282 + t283;
-    let t285 = p.o3y * t53 + p.o5x * t5 * t77 + t4 * t231;
-    let t286 = p.i5xy - p.i4xz - t50 + t84 + t209 + t210;
-    let t287 = t5 * t286;
-    let t288 = p.i3yz + t100 + t103 - t104
-        + t7 * (t255 + t5 * t281 + t4 * t224 + t282 + t283) + t6 * t285 + t287;
-    let t289 = t6 * (t226 + t228);
-    let t290 = t4 * (t217 + t269 + t289);
-    let t291 = t6 * (t219 + t221);
-    let t292 = p.o5x * t7 * t77;
-    let t293 = p.m7 * (t36 + t37 + t93 + t96 + t105);
-    let t294 = p.m5 * (t24 + t25 + t93 + t96);
-    let t295 = p.m6 * (t31 + t42 + t93 + t96);
-    let t296 = p.m4 * (t22 + t81 + t96);
-    let t297 = t4 * t281;
-    let t298 = t40 - p.i5xz - p.i6xy - t138 + t167 + t169 + t246 + t247 + t9 * t243;
-    let t299 = t5 * t298;
-    let t300 = p.o4x * t8 * t63;
-    let t301 = p.o4x * t9 * t60;
-    let t302 = t9 * t155;
-    let t303 = t66 - p.i5yz + t67 + t190 + t302;
-    let t304 = t5 * t303;
-    let t305 = t4 * t286;
-    let t306 = p.i3xy - t85 + t115 + t236 + t7 * (t297 - t228 + t299 + t300 + t301)
-        + t6 * (p.o4x * t77 + t107 + t304) + t305;
-    let t307 = t6 * (t300 - t228 + t301);
-    let t308 = p.o3y * t9 * t63;
-    let t309 = p.o3y * t8 * t70;
-    let t310 = p.o4x * t263;
-    let t311 = p.o4x * t4 * t63;
-    let t312 = p.o3y * t7 * t77;
-    let t313 = p.i3xz + p.i4xy - t72 + t186 + t191 + t192 + t193 - t278
-        + t5
-            * (t265 + t4 * t176 + 2.0 * t5 * t252 + t307 + p.o4x * t7 * t53 + t308 + t309
-                + t310)
-        + t9 * (t64 + t181 + t6 * (t61 + t108 + t177 + 2.0 * t178) + t311)
-        + t4
-            * (t198 + t8 * (t112 + p.o3y * t6 * t88) + t312
-                + p.o3y * (t80 + t215 + t266))
-        + p.o3y * (t276 + p.o4x * (p.m4 + p.m5 + p.m6 + p.m7));
-    let t314 = t7 * t160;
-    let t315 = t3 * (t1 * (t2 * t218 + 2.0 * t3 * t306) + t0 * t313)
-        + t7
-            * (t9
-                * (t0 * t2 * (t110 + t5 * (t109 + t6 * t201 + 2.0 * t314) + t4 * t179)
-                    + t1
-                        * (t112 + t4 * (t111 + t6 * t141 + 2.0 * t7 * t189) + t5 * t179))
-                + t0 * t2
-                    * (t255 + t282
-                        + t5
-                            * (t6
-                                * (p.i5xx - p.i5yy + p.i6xx - p.i6zz + p.i7xx - p.i7yy + t74
-                                    + t75 + 2.0 * t202 + t203) - t221 + t8 * (t64 + 2.0 * t181)
-                                + 2.0 * t7 * (t50 - p.i5xy)) + t4 * t185)
-                + t1
-                    * (t226 + t228
-                        + t4
-                            * (t221
-                                + t6
-                                    * (p.i5yy - p.i5xx - p.i6xx + p.i6zz - p.i7xx + p.i7yy + t41
-                                        + t43 + 2.0 * t147 + t149) + t8 * (t89 + 2.0 * t245)
-                                + 2.0 * t7 * (p.i5xy - t50)) + t5 * t185))
-        + t6 * (t0 * t2 * t285 + t1 * t233)
-        + t0
-            * (p.m2 * p.c2y * p.c2z - p.i2yz + t2 * (p.i3yz + t100 + t103 - t104 + t287))
-        + t1 * (t85 - p.i2xz - p.i3xy + p.m2 * p.c2x * p.c2z + t118 + t235 - t236);
-    let t316 = t5
-        * (t1
-            * (t2 * t273
-                + t3
-                    * (p.i5xy - p.i4xz - t50 + t84 + p.o5x * t6 * t77 + t209 + t210
-                        + t7 * t281)) + t0 * t199)
-        + t1
-            * (t2
-                * (t72 - p.i3xz - p.i4xy + t248 + t249 + t250 + t251 + t274 + t275 + t277
-                    + t278)
-                + t3
-                    * (p.i3yz + t100 - t104
-                        + t4 * (t101 - p.i4yz + t7 * t224 + t6 * t231) + t7 * t284
-                        + p.o3y * t6 * t53))
-        + t0
-            * (p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz + t17 + t213 + 2.0 * t290
-                + 2.0 * t291 + 2.0 * t292 + t293 + t294 + t295 + t296);
-    let t317 = 2.0 * t54 + t92 + t151 + 2.0 * t163 + p.o3y * t5 * t77;
-    let t318 = p.o5y * t9 * t174;
-    let t319 = p.o5y * t8 * t70;
-    let t320 = t4 * (t270 + t271 + t272 + t307 + t310) - p.i4zz - p.i5yy - p.i6zz
-        - p.i7yy + t5 * (t258 + t259 + t261 + t6 * t284 + p.o3y * t216)
-        + t11 * (t123 + 2.0 * t126 + 2.0 * p.m7 * p.c7y * (p.o7x + t27 + t28))
-        + 2.0 * t6 * (t280 - t221 + p.o5x * t8 * t174) + 2.0 * t318 + 2.0 * t319
-        + p.m7 * (t129 - t37 - t38 - t93 - t94) + p.m5 * (t86 - t25 - t57 - t93)
-        + p.m6 * (-t30 - t31 - t93 - t94) + p.m4 * (-t21 - t22);
-    let t321 = t4 * t114 + t7 * (t5 * t222 + t4 * t298)
-        + t6 * (p.o5x * t5 * t53 + t4 * t303) + t5 * t234;
-    let t322 = t1
-        * (t7 * (t2 * (t297 + t299) + t3 * t317) + t3 * t320
-            + t2 * (t115 + t305 + t6 * (t107 + t304))) + t0 * t321;
-    let t323 = t116 + t131 + 2.0 * t140;
-    let t324 = p.i5zz + p.i6yy + p.i7zz + t26 + t106 + t120 + t291 + t292;
-    let t325 = t182 + p.o3y * t4 * t88 + p.o4x * t5 * t88;
-    let t326 = t7
-        * (p.i5xz + p.i6xy - t40 + p.m5 * p.c5x * (t19 - p.o5y - p.c5z + t20) + t134
-            + t137 + t138 + t9 * (t61 + t108 + t177 + 2.0 * t178 + p.o4x * t5 * t70)
-            + t8 * t325)
-        + t6 * (p.i5yz - t67 + t82 + t229 + t230 + p.o3y * t4 * t53 + p.o4x * t5 * t53);
-    let t327 = t180 + t181;
-    let t328 = t186 + t191;
-    let t329 = t269 + t289 + t9 * (p.o4x * t6 * t70 + t5 * t327 + t4 * t323) + t5 * t328
-        + t4 * t324;
-    let t330 = t1
-        * (t2
-            * (t257 + t9 * (p.o3y * t6 * t60 + t4 * (t244 + t245) + t5 * t323)
-                + t4 * (t248 + t249) + t5 * t324 + t6 * (t254 - t255)) + t3 * t326)
-        + t0 * t329;
-    let t331 = p.m7 * (t129 - t37 - t38);
-    let t332 = p.m6 * (-t30 - t31);
-    let t333 = t209 + t210;
-    let t334 = p.o5x * p.c7y * t7;
-    let t335 = p.o7x * p.c7x;
-    let t336 = t9
-        * (p.i6xz + p.i7xy + t44 - t45 + t11 * (t152 + 2.0 * t153 + p.m7 * (t334 - t335))
-            + p.o5x * t7 * t174) + t8 * (p.i6yz - t49 + t187 + t188 + p.o5x * t7 * t70);
-    let t337 = p.o4x * t4 * t60;
-    let t338 = t6
-        * (t128 - p.i6zz - p.i7yy + t331 + t332 + t9 * t325
-            + t8 * (t87 + t99 + p.o4x * t5 * t60))
-        + t8 * (t64 + t181 + t311 + p.o3y * t5 * t88)
-        + t9 * (t109 + t314 + t337 + p.o3y * t5 * t70);
-    let t339 = p.o5y * t9 * t238;
-    let t340 = p.o5y * t8 * t60;
-    let t341 = p.m7 * (t37 + t38 + t148);
-    let t342 = p.i6zz + p.i7yy + t32
-        + t11 * (t144 + 2.0 * t146 + p.m7 * p.c7y * (-2.0 * p.o7x - t28)) + t339 + t340
-        + t341;
-    let t343 = t7 * t342 + t6 * (t156 + t161);
-    let t344 = t5 * t343 + t4 * t336 + t7 * (t195 + t196);
-    let t345 = t1
-        * (t2
-            * (t4
-                * (t7
-                    * (t318 - p.i6zz - p.i7yy + t319
-                        + t11 * (t123 + 2.0 * t126 + p.m7 * p.c7y * (2.0 * p.o7x + t28))
-                        + t331 + t332) + t6 * t333) + t5 * t336 + t7 * (t270 + t271))
-            + t3 * t338) + t0 * t344;
-    let t346 = p.m7 * (p.o7x * t121 - t36 - t37);
-    let t347 = t346 - p.i7zz;
-    let t348 = t134 + t137;
-    let t349 = t9 * t347 + t8 * t348 + p.o5y * p.m7 * t121;
-    let t350 = p.c7z - t29;
-    let t351 = t167 + t169;
-    let t352 = t9 * t351;
-    let t353 = t8 * (t346 - p.i7zz + p.o5x * p.m7 * t7 * t48) + t352
-        + p.o5x * p.m7 * t6 * t121;
-    let t354 = t34 - t35;
-    let t355 = t7
-        * (t10 * (t8 * t158 + p.m7 * p.c7x * (p.o5y + t12 - t19 - t20))
-            + t11 * (t8 * t168 + p.m7 * p.c7y * (t19 - p.o5y - t12 + t20)) + t9 * t39)
-        + t6
-            * (t187 + t188
-                + t8 * (p.m7 * p.c7y * t10 * t113 + p.m7 * p.c7x * t11 * t113))
-        + t9 * (p.m7 * p.c7y * t10 * t117 + p.m7 * p.c7x * t11 * t117);
-    let t356 = p.m7 * (t36 + t37 + p.o7x * t354);
-    let t357 = t29 - p.c7z;
-    let t358 = t10 * (p.i7yz + p.m7 * p.c7y * t357)
-        + t11 * (p.i7xz + p.m7 * p.c7x * t357);
-    let t359 = t6 * (t9 * (p.i7zz + t356) + t8 * t351 + p.o5y * p.m7 * t354) + t7 * t358;
-    let t360 = t5 * t359 + t4 * t353 + p.o4x * p.m7 * t6 * t121
-        + p.o4x * p.m7 * t7 * t8 * t48;
-    let t361 = t1
-        * (t2
-            * (t4
-                * (t6 * t349
-                    + t7
-                        * (t10 * (p.m7 * p.c7y * t350 - p.i7yz)
-                            + t11 * (p.m7 * p.c7x * t350 - p.i7xz))) + t5 * t353
-                + p.o3y * p.m7 * t6 * t354 + p.o3y * p.m7 * t7 * t8 * t65) + t3 * t355)
-        + t0 * t360;
-    let t362 = t11 * (t144 + 2.0 * t146 + 2.0 * p.m7 * p.c7y * (-p.o7x - t27 - t28));
-    let t363 = t6 * (t220 + t221 + p.o5x * t8 * t238);
-    let t364 = t3 * t313 + t2 * t288;
-    let t365 = t7 * (t3 * (t223 + t225) + t2 * t317) + t2 * t320
-        + t3 * (t118 + t235 + t6 * (t83 + t232));
-    let t366 = t3
-        * (t312 + t9 * (p.o3y * t6 * t70 + t4 * t327 + t5 * (t119 + t166 + 2.0 * t171))
-            + t4 * t328
-            + t5
-                * (p.m5 * (-t24 - t25) - p.i5zz - p.i6yy - p.i7zz + p.m6 * (-t31 - t42)
-                    + t6 * (t279 - t221) + p.o5x * t7 * t53
-                    + p.m7 * (p.o7x * (2.0 * t35 - p.o7x - 2.0 * t34) - t36 - t37))
-            + t6 * (t255 + t282)) + t2 * t326;
-    let t367 = t2 * t338
-        + t3
-            * (t4 * t343
-                + t5
-                    * (t9
-                        * (t45 - p.i6xz - p.i7xy + t76
-                            + t11 * (t206 + 2.0 * t207 + p.m7 * (t335 - t334))
-                            + p.o5x * t7 * t238)
-                        + t8 * (t49 - p.i6yz + t157 + t159 + p.o5x * t7 * t60))
-                + t7 * (t308 + t309));
-    let t368 = t3
-        * (t4 * t359
-            + t5
-                * (t8 * (p.i7zz + t356 + p.o5x * p.m7 * t7 * t65) + t9 * t348
-                    + p.o5x * p.m7 * t6 * t354) + p.o3y * p.m7 * t6 * t121
-            + p.o3y * p.m7 * t7 * t8 * t48) + t2 * t355;
-    let t369 = t7 * t298 + t6 * t303;
-    let t370 = t219 + t220 + t6 * t342 + t7 * t333;
-    let t371 = t7 * t349 + t6 * t358 + p.o5x * p.m7 * t9 * t48;
-    let t372 = t190 + t302;
-    let t373 = t352 + t8 * t347;
-    let t374 = t157 + t159;
+    let t0 = q1.sin();
+    let t1 = q2.cos();
+    let t2 = q2.sin();
+    let t3 = q3.cos();
+    let t4 = q3.sin();
+    let t5 = q4.cos();
+    let t6 = q4.sin();
+    let t7 = q5.cos();
+    let t8 = q5.sin();
+    let t9 = q6.cos();
+    let t10 = q6.sin();
+    let t11 = q7.cos();
+    let t12 = q7.sin();
+    let t13 = q1.cos();
+    let t14 = -t0;
+    let t15 = t0;
+    let t16 = t1 * t13;
+    let t17 = -t2 * t13;
+    let t18 = t1 * t15;
+    let t19 = -t2 * t15;
+    let t20 = -t2;
+    let t21 = -t1;
+    let t22 = t3 * t16 + t4 * t14;
+    let t23 = t3 * t14 - t4 * t16;
+    let t24 = -t17;
+    let t25 = p.o3y * t17;
+    let t26 = t3 * t18 + t4 * t13;
+    let t27 = t3 * t13 - t4 * t18;
+    let t28 = -t19;
+    let t29 = p.o3y * t19;
+    let t30 = t3 * t20;
+    let t31 = -t4 * t20;
+    let t32 = -t21;
+    let t33 = p.o1z + p.o3y * t21;
+    let t34 = t5 * t22 + t6 * t24;
+    let t35 = t5 * t24 - t6 * t22;
+    let t36 = -t23;
+    let t37 = t25 + p.o4x * t22;
+    let t38 = t5 * t26 + t6 * t28;
+    let t39 = t5 * t28 - t6 * t26;
+    let t40 = -t27;
+    let t41 = t29 + p.o4x * t26;
+    let t42 = t5 * t30 + t6 * t32;
+    let t43 = t5 * t32 - t6 * t30;
+    let t44 = -t31;
+    let t45 = t33 + p.o4x * t30;
+    let t46 = t7 * t34 - t8 * t36;
+    let t47 = -t8 * t34 - t7 * t36;
+    let t48 = t37 + p.o5x * t34 + p.o5y * t35;
+    let t49 = t7 * t38 - t8 * t40;
+    let t50 = -t8 * t38 - t7 * t40;
+    let t51 = t41 + p.o5x * t38 + p.o5y * t39;
+    let t52 = t7 * t42 - t8 * t44;
+    let t53 = -t8 * t42 - t7 * t44;
+    let t54 = t45 + p.o5x * t42 + p.o5y * t43;
+    let t55 = t9 * t46 + t10 * t35;
+    let t56 = t9 * t35 - t10 * t46;
+    let t57 = -t47;
+    let t58 = t9 * t49 + t10 * t39;
+    let t59 = t9 * t39 - t10 * t49;
+    let t60 = -t50;
+    let t61 = t9 * t52 + t10 * t43;
+    let t62 = t9 * t43 - t10 * t52;
+    let t63 = -t53;
+    let t64 = t11 * t55 + t12 * t57;
+    let t65 = t11 * t57 - t12 * t55;
+    let t66 = -t56;
+    let t67 = t48 + p.o7x * t55;
+    let t68 = t11 * t58 + t12 * t60;
+    let t69 = t11 * t60 - t12 * t58;
+    let t70 = -t59;
+    let t71 = t51 + p.o7x * t58;
+    let t72 = t11 * t61 + t12 * t63;
+    let t73 = t11 * t63 - t12 * t61;
+    let t74 = -t62;
+    let t75 = t54 + p.o7x * t61;
+    let t76 = t11 * (p.i7yz - p.m7 * p.c7y * p.c7z)
+        + t12 * (p.i7xz - p.m7 * p.c7x * p.c7z);
+    let t77 = p.c1x * t13 + p.c1y * t14;
+    let t78 = p.c1x * t15 + p.c1y * t13;
+    let t79 = p.o1z + p.c1z;
+    let t80 = -p.o1z * t13;
+    let t81 = p.o1z * t14;
+    let t82 = p.c2x * t16 + p.c2y * t17 + p.c2z * t14;
+    let t83 = p.c2x * t18 + p.c2y * t19 + p.c2z * t13;
+    let t84 = p.o1z + p.c2x * t20 + p.c2y * t21;
+    let t85 = p.i2xx * t16 + p.i2xy * t17 + p.i2xz * t14;
+    let t86 = p.i2xy * t16 + p.i2yy * t17 + p.i2yz * t14;
+    let t87 = p.i2xz * t16 + p.i2yz * t17 + p.i2zz * t14;
+    let t88 = p.i2xx * t18 + p.i2xy * t19 + p.i2xz * t13;
+    let t89 = p.i2xy * t18 + p.i2yy * t19 + p.i2yz * t13;
+    let t90 = p.m2 * t82;
+    let t91 = p.m2 * t83;
+    let t92 = p.m2 * t84;
+    let t93 = p.m2 * (t82 * t82 + t83 * t83 + t84 * t84);
+    let t94 = t29 * t32 - t28 * t33;
+    let t95 = t24 * t33 - t25 * t32;
+    let t96 = t25 * t28 - t24 * t29;
+    let t97 = t25 + p.c3x * t22 + p.c3y * t23 + p.c3z * t24;
+    let t98 = t29 + p.c3x * t26 + p.c3y * t27 + p.c3z * t28;
+    let t99 = t33 + p.c3x * t30 + p.c3y * t31 + p.c3z * t32;
+    let t100 = p.i3xx * t22 + p.i3xy * t23 + p.i3xz * t24;
+    let t101 = p.i3xy * t22 + p.i3yy * t23 + p.i3yz * t24;
+    let t102 = p.i3xz * t22 + p.i3yz * t23 + p.i3zz * t24;
+    let t103 = p.i3xx * t26 + p.i3xy * t27 + p.i3xz * t28;
+    let t104 = p.i3xy * t26 + p.i3yy * t27 + p.i3yz * t28;
+    let t105 = p.i3xz * t26 + p.i3yz * t27 + p.i3zz * t28;
+    let t106 = p.m3 * t97;
+    let t107 = p.m3 * t98;
+    let t108 = p.m3 * t99;
+    let t109 = p.m3 * (t97 * t97 + t98 * t98 + t99 * t99);
+    let t110 = t41 * t44 - t40 * t45;
+    let t111 = t36 * t45 - t37 * t44;
+    let t112 = t37 * t40 - t36 * t41;
+    let t113 = t37 + p.c4x * t34 + p.c4y * t35 + p.c4z * t36;
+    let t114 = t41 + p.c4x * t38 + p.c4y * t39 + p.c4z * t40;
+    let t115 = t45 + p.c4x * t42 + p.c4y * t43 + p.c4z * t44;
+    let t116 = p.i4xx * t34 + p.i4xy * t35 + p.i4xz * t36;
+    let t117 = p.i4xy * t34 + p.i4yy * t35 + p.i4yz * t36;
+    let t118 = p.i4xz * t34 + p.i4yz * t35 + p.i4zz * t36;
+    let t119 = p.i4xx * t38 + p.i4xy * t39 + p.i4xz * t40;
+    let t120 = p.i4xy * t38 + p.i4yy * t39 + p.i4yz * t40;
+    let t121 = p.i4xz * t38 + p.i4yz * t39 + p.i4zz * t40;
+    let t122 = p.m4 * t113;
+    let t123 = p.m4 * t114;
+    let t124 = p.m4 * t115;
+    let t125 = p.m4 * (t113 * t113 + t114 * t114 + t115 * t115);
+    let t126 = t43 * t51 - t39 * t54;
+    let t127 = t35 * t54 - t43 * t48;
+    let t128 = t39 * t48 - t35 * t51;
+    let t129 = t48 + p.c5x * t46 + p.c5y * t47 + p.c5z * t35;
+    let t130 = t51 + p.c5x * t49 + p.c5y * t50 + p.c5z * t39;
+    let t131 = t54 + p.c5x * t52 + p.c5y * t53 + p.c5z * t43;
+    let t132 = p.i5xx * t46 + p.i5xy * t47 + p.i5xz * t35;
+    let t133 = p.i5xy * t46 + p.i5yy * t47 + p.i5yz * t35;
+    let t134 = p.i5xz * t46 + p.i5yz * t47 + p.i5zz * t35;
+    let t135 = p.i5xx * t49 + p.i5xy * t50 + p.i5xz * t39;
+    let t136 = p.i5xy * t49 + p.i5yy * t50 + p.i5yz * t39;
+    let t137 = p.i5xz * t49 + p.i5yz * t50 + p.i5zz * t39;
+    let t138 = p.m5 * t129;
+    let t139 = p.m5 * t130;
+    let t140 = p.m5 * t131;
+    let t141 = p.m5 * (t129 * t129 + t130 * t130 + t131 * t131);
+    let t142 = t51 * t63 - t54 * t60;
+    let t143 = t54 * t57 - t48 * t63;
+    let t144 = t48 * t60 - t51 * t57;
+    let t145 = t48 + p.c6x * t55 + p.c6y * t56 + p.c6z * t57;
+    let t146 = t51 + p.c6x * t58 + p.c6y * t59 + p.c6z * t60;
+    let t147 = t54 + p.c6x * t61 + p.c6y * t62 + p.c6z * t63;
+    let t148 = p.i6xx * t55 + p.i6xy * t56 + p.i6xz * t57;
+    let t149 = p.i6xy * t55 + p.i6yy * t56 + p.i6yz * t57;
+    let t150 = p.i6xz * t55 + p.i6yz * t56 + p.i6zz * t57;
+    let t151 = p.i6xx * t58 + p.i6xy * t59 + p.i6xz * t60;
+    let t152 = p.i6xy * t58 + p.i6yy * t59 + p.i6yz * t60;
+    let t153 = p.i6xz * t58 + p.i6yz * t59 + p.i6zz * t60;
+    let t154 = p.m6 * t145;
+    let t155 = p.m6 * t146;
+    let t156 = p.m6 * t147;
+    let t157 = p.m6 * (t145 * t145 + t146 * t146 + t147 * t147);
+    let t158 = t71 * t74 - t70 * t75;
+    let t159 = t66 * t75 - t67 * t74;
+    let t160 = t67 * t70 - t66 * t71;
+    let t161 = t67 + p.c7x * t64 + p.c7y * t65 + p.c7z * t66;
+    let t162 = t71 + p.c7x * t68 + p.c7y * t69 + p.c7z * t70;
+    let t163 = t75 + p.c7x * t72 + p.c7y * t73 + p.c7z * t74;
+    let t164 = p.i7xx * t64 + p.i7xy * t65 + p.i7xz * t66;
+    let t165 = p.i7xy * t64 + p.i7yy * t65 + p.i7yz * t66;
+    let t166 = p.i7xz * t64 + p.i7yz * t65 + p.i7zz * t66;
+    let t167 = p.i7xx * t68 + p.i7xy * t69 + p.i7xz * t70;
+    let t168 = p.i7xy * t68 + p.i7yy * t69 + p.i7yz * t70;
+    let t169 = p.i7xz * t68 + p.i7yz * t69 + p.i7zz * t70;
+    let t170 = p.m7 * t161;
+    let t171 = p.m7 * t162;
+    let t172 = p.m7 * t163;
+    let t173 = p.m7 * (t161 * t161 + t162 * t162 + t163 * t163);
+    let t174 = (t64 * t164 + t65 * t165 + t66 * t166) - t161 * t170 + t173;
+    let t175 = (t68 * t164 + t69 * t165 + t70 * t166) - t162 * t170;
+    let t176 = (t72 * t164 + t73 * t165 + t74 * t166) - t163 * t170;
+    let t177 = (t68 * t167 + t69 * t168 + t70 * t169) + t173 - t162 * t171;
+    let t178 = (t72 * t167 + t73 * t168 + t74 * t169) - t163 * t171;
+    let t179 = (t72 * (p.i7xx * t72 + p.i7xy * t73 + p.i7xz * t74)
+        + t73 * (p.i7xy * t72 + p.i7yy * t73 + p.i7yz * t74)
+        + t74 * (p.i7xz * t72 + p.i7yz * t73 + p.i7zz * t74)) + t173 - t163 * t172;
+    let t180 = t66 * t174 + t70 * t175 + t74 * t176 + t160 * t171 - t159 * t172;
+    let t181 = t66 * t175 + t70 * t177 + t74 * t178 + t158 * t172 - t160 * t170;
+    let t182 = t66 * t176 + t70 * t178 + t74 * t179 + t159 * t170 - t158 * t171;
+    let t183 = p.m7 * t158 - t74 * t171 + t70 * t172;
+    let t184 = p.m7 * t159 - t66 * t172 + t74 * t170;
+    let t185 = p.m7 * t160 - t70 * t170 + t66 * t171;
+    let t186 = p.m6 + p.m7;
+    let t187 = t154 + t170;
+    let t188 = t155 + t171;
+    let t189 = t156 + t172;
+    let t190 = ((t55 * t148 + t56 * t149 + t57 * t150) - t145 * t154 + t157) + t174;
+    let t191 = ((t58 * t148 + t59 * t149 + t60 * t150) - t146 * t154) + t175;
+    let t192 = ((t61 * t148 + t62 * t149 + t63 * t150) - t147 * t154) + t176;
+    let t193 = ((t58 * t151 + t59 * t152 + t60 * t153) + t157 - t146 * t155) + t177;
+    let t194 = ((t61 * t151 + t62 * t152 + t63 * t153) - t147 * t155) + t178;
+    let t195 = ((t61 * (p.i6xx * t61 + p.i6xy * t62 + p.i6xz * t63)
+        + t62 * (p.i6xy * t61 + p.i6yy * t62 + p.i6yz * t63)
+        + t63 * (p.i6xz * t61 + p.i6yz * t62 + p.i6zz * t63)) + t157 - t147 * t156)
+        + t179;
+    let t196 = t57 * t190 + t60 * t191 + t63 * t192 + t144 * t188 - t143 * t189;
+    let t197 = t57 * t191 + t60 * t193 + t63 * t194 + t142 * t189 - t144 * t187;
+    let t198 = t57 * t192 + t60 * t194 + t63 * t195 + t143 * t187 - t142 * t188;
+    let t199 = t142 * t186 - t63 * t188 + t60 * t189;
+    let t200 = t143 * t186 - t57 * t189 + t63 * t187;
+    let t201 = t144 * t186 - t60 * t187 + t57 * t188;
+    let t202 = p.m5 + t186;
+    let t203 = t138 + t187;
+    let t204 = t139 + t188;
+    let t205 = t140 + t189;
+    let t206 = ((t46 * t132 + t47 * t133 + t35 * t134) - t129 * t138 + t141) + t190;
+    let t207 = ((t49 * t132 + t50 * t133 + t39 * t134) - t130 * t138) + t191;
+    let t208 = ((t52 * t132 + t53 * t133 + t43 * t134) - t131 * t138) + t192;
+    let t209 = ((t49 * t135 + t50 * t136 + t39 * t137) + t141 - t130 * t139) + t193;
+    let t210 = ((t52 * t135 + t53 * t136 + t43 * t137) - t131 * t139) + t194;
+    let t211 = ((t52 * (p.i5xx * t52 + p.i5xy * t53 + p.i5xz * t43)
+        + t53 * (p.i5xy * t52 + p.i5yy * t53 + p.i5yz * t43)
+        + t43 * (p.i5xz * t52 + p.i5yz * t53 + p.i5zz * t43)) + t141 - t131 * t140)
+        + t195;
+    let t212 = t35 * t206 + t39 * t207 + t43 * t208 + t128 * t204 - t127 * t205;
+    let t213 = t35 * t207 + t39 * t209 + t43 * t210 + t126 * t205 - t128 * t203;
+    let t214 = t35 * t208 + t39 * t210 + t43 * t211 + t127 * t203 - t126 * t204;
+    let t215 = t126 * t202 - t43 * t204 + t39 * t205;
+    let t216 = t127 * t202 - t35 * t205 + t43 * t203;
+    let t217 = t128 * t202 - t39 * t203 + t35 * t204;
+    let t218 = p.m4 + t202;
+    let t219 = t122 + t203;
+    let t220 = t123 + t204;
+    let t221 = t124 + t205;
+    let t222 = ((t34 * t116 + t35 * t117 + t36 * t118) - t113 * t122 + t125) + t206;
+    let t223 = ((t38 * t116 + t39 * t117 + t40 * t118) - t114 * t122) + t207;
+    let t224 = ((t42 * t116 + t43 * t117 + t44 * t118) - t115 * t122) + t208;
+    let t225 = ((t38 * t119 + t39 * t120 + t40 * t121) + t125 - t114 * t123) + t209;
+    let t226 = ((t42 * t119 + t43 * t120 + t44 * t121) - t115 * t123) + t210;
+    let t227 = ((t42 * (p.i4xx * t42 + p.i4xy * t43 + p.i4xz * t44)
+        + t43 * (p.i4xy * t42 + p.i4yy * t43 + p.i4yz * t44)
+        + t44 * (p.i4xz * t42 + p.i4yz * t43 + p.i4zz * t44)) + t125 - t115 * t124)
+        + t211;
+    let t228 = t36 * t222 + t40 * t223 + t44 * t224 + t112 * t220 - t111 * t221;
+    let t229 = t36 * t223 + t40 * t225 + t44 * t226 + t110 * t221 - t112 * t219;
+    let t230 = t36 * t224 + t40 * t226 + t44 * t227 + t111 * t219 - t110 * t220;
+    let t231 = t110 * t218 - t44 * t220 + t40 * t221;
+    let t232 = t111 * t218 - t36 * t221 + t44 * t219;
+    let t233 = t112 * t218 - t40 * t219 + t36 * t220;
+    let t234 = p.m3 + t218;
+    let t235 = t106 + t219;
+    let t236 = t107 + t220;
+    let t237 = t108 + t221;
+    let t238 = ((t22 * t100 + t23 * t101 + t24 * t102) - t97 * t106 + t109) + t222;
+    let t239 = ((t26 * t100 + t27 * t101 + t28 * t102) - t98 * t106) + t223;
+    let t240 = ((t30 * t100 + t31 * t101 + t32 * t102) - t99 * t106) + t224;
+    let t241 = ((t26 * t103 + t27 * t104 + t28 * t105) + t109 - t98 * t107) + t225;
+    let t242 = ((t30 * t103 + t31 * t104 + t32 * t105) - t99 * t107) + t226;
+    let t243 = ((t30 * (p.i3xx * t30 + p.i3xy * t31 + p.i3xz * t32)
+        + t31 * (p.i3xy * t30 + p.i3yy * t31 + p.i3yz * t32)
+        + t32 * (p.i3xz * t30 + p.i3yz * t31 + p.i3zz * t32)) + t109 - t99 * t108)
+        + t227;
+    let t244 = t24 * t238 + t28 * t239 + t32 * t240 + t96 * t236 - t95 * t237;
+    let t245 = t24 * t239 + t28 * t241 + t32 * t242 + t94 * t237 - t96 * t235;
+    let t246 = t24 * t240 + t28 * t242 + t32 * t243 + t95 * t235 - t94 * t236;
+    let t247 = t94 * t234 - t32 * t236 + t28 * t237;
+    let t248 = t95 * t234 - t24 * t237 + t32 * t235;
+    let t249 = p.m2 + t234;
+    let t250 = t92 + t237;
+    let t251 = ((t18 * t85 + t19 * t86 + t13 * t87) - t83 * t90) + t239;
+    let t252 = t14 * (((t20 * t85 + t21 * t86) - t84 * t90) + t240)
+        + t13 * (((t20 * t88 + t21 * t89) - t84 * t91) + t242) + t81 * (t90 + t235)
+        - t80 * (t91 + t236);
+    let t253 = t14 * t244 + t13 * t245 + t80 * t247 + t81 * t248;
+    let t254 = t14 * t228 + t13 * t229 + t80 * t231 + t81 * t232;
+    let t255 = t14 * t212 + t13 * t213 + t80 * t215 + t81 * t216;
+    let t256 = t14 * t196 + t13 * t197 + t80 * t199 + t81 * t200;
+    let t257 = t14 * t180 + t13 * t181 + t80 * t183 + t81 * t184;
+    let t258 = t24 * t228 + t28 * t229 + t32 * t230 + t94 * t231 + t95 * t232
+        + t96 * t233;
+    let t259 = t24 * t212 + t28 * t213 + t32 * t214 + t94 * t215 + t95 * t216
+        + t96 * t217;
+    let t260 = t24 * t196 + t28 * t197 + t32 * t198 + t94 * t199 + t95 * t200
+        + t96 * t201;
+    let t261 = t24 * t180 + t28 * t181 + t32 * t182 + t94 * t183 + t95 * t184
+        + t96 * t185;
+    let t262 = t36 * t212 + t40 * t213 + t44 * t214 + t110 * t215 + t111 * t216
+        + t112 * t217;
+    let t263 = t36 * t196 + t40 * t197 + t44 * t198 + t110 * t199 + t111 * t200
+        + t112 * t201;
+    let t264 = t36 * t180 + t40 * t181 + t44 * t182 + t110 * t183 + t111 * t184
+        + t112 * t185;
+    let t265 = t35 * t196 + t39 * t197 + t43 * t198 + t126 * t199 + t127 * t200
+        + t128 * t201;
+    let t266 = t35 * t180 + t39 * t181 + t43 * t182 + t126 * t183 + t127 * t184
+        + t128 * t185;
     [
-        (p.i1zz + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz
-            + p.m1 * (p.c1y * p.c1y + p.c1x * p.c1x) + t17 + p.m2 * (t14 + p.c2z * p.c2z)
-            + t200 + t213
-            + t1
-                * (t1
-                    * (p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx
-                        - p.i5zz + p.i6xx - p.i6yy + p.i7xx - p.i7zz
-                        + p.m3 * (t97 - t16 + t98) + p.m2 * (t13 - t14) + t173
-                        + 2.0 * t175
-                        + t3
-                            * (t3 * t218
-                                + 2.0 * t2
-                                    * (t85 - p.i3xy + t118
-                                        + t7 * (t223 + t225 + t226 + t227 + t228) + t6 * t233 + t235
-                                        - t236))
-                        + 2.0 * t5
-                            * (t240 + 2.0 * t253 + t256 + t257 + t258 + t259 + t261
-                                + t264) + t7 * (2.0 * t54 + 2.0 * t92 + t151 + 2.0 * t163)
-                        + 2.0 * t9
-                            * (t119 + t166 + 2.0 * t171 + t172
-                                + t4 * (p.o3y * t63 + p.o4x * t6 * t60))
-                        + 2.0 * t4
-                            * (t8 * (t110 + p.o4x * t6 * t63) + t265 + p.o4x * t267)
-                        + p.m5 * (t55 - t25 + t56 + t57 + t95 - t96)
-                        + p.m7 * (t38 - t37 - t93 + t94 + t95 - t96 + t129)
-                        + p.m6 * (t30 - t31 - t93 + t94 + t95 - t96)
-                        + p.m4 * (t21 - t22 + t95 - t96))
-                    + 2.0 * t0
-                        * (p.i2xy - p.m2 * p.c2x * p.c2y
-                            + t2
-                                * (t72 - p.i3xz - p.i4xy + t248 + t249 + t250 + t251
-                                    + t5 * t273 + t274 + t275 + t277 + t278) + t3 * t288))
-            + 2.0 * t290 + 2.0 * t291 + 2.0 * t292 + t293 + t294 + t295 + t296) * v[0]
-            + t315 * v[1] + t316 * v[2] + t322 * v[3] + t330 * v[4] + t345 * v[5]
-            + t361 * v[6],
-        t315 * v[0]
-            + (p.i2zz + p.i3yy + p.i4zz + p.i5yy + p.i6zz + p.i7yy + p.m2 * (t13 + t14)
-                + p.m3 * (t16 + t97 + t98) + 2.0 * t339 + 2.0 * t340
-                + t3
-                    * (t3
-                        * (p.i3xx - p.i3yy + p.i4xx - p.i4zz + p.i5xx - p.i5yy + p.i6xx
-                            - p.i6zz + p.i7xx - p.i7yy + p.m3 * (t15 - t16) + 2.0 * t202
-                            + t5
-                                * (t240 + 2.0 * t253 + 2.0 * t258 + 2.0 * t259 + 2.0 * t261)
-                            + 2.0 * t7 * (t54 + t92 + t151 + 2.0 * t163)
-                            + t9 * (t166 + 2.0 * t171 + 2.0 * t6 * (t109 + t337))
-                            + 2.0 * t6
-                                * (t8 * (t64 + t311) + p.m5 * p.c5x * (-p.o5x - t18))
-                            + 2.0 * p.o4x * t4 * t263
-                            + p.m7 * (t36 - t37 - t93 - t96 + t129)
-                            + p.m5 * (t24 - t25 - t93 - t96)
-                            + p.m6 * (t42 - t31 - t93 - t96) + p.m4 * (t81 - t22 - t96))
-                        + 2.0 * t2 * t306)
-                + t7
-                    * (2.0 * t78 + 2.0 * t79 + t205 + 2.0 * t212
-                        + 2.0 * p.o3y * t5 * t53)
-                + 2.0 * t4 * (t217 + t265 + t268 + t308 + t309)
-                + 2.0 * t5 * (t195 + t196 + t198 + t256 + t264) + t362 + 2.0 * t363
-                + p.m7 * (t37 + t38 + t93 + t94 + t95 + t96 + t148)
-                + p.m5 * (t25 + t56 + t57 + t93 + t95 + t96)
-                + p.m6 * (t30 + t31 + t93 + t94 + t95 + t96)
-                + p.m4 * (t21 + t22 + t95 + t96)) * v[1] + t364 * v[2] + t365 * v[3]
-            + t366 * v[4] + t367 * v[5] + t368 * v[6],
-        t316 * v[0] + t364 * v[1]
-            + (p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz + t17 + t200 + t213
-                + 2.0 * t290 + 2.0 * t291 + 2.0 * t292 + t293 + t294 + t295 + t296)
-                * v[2] + t321 * v[3] + t329 * v[4] + t344 * v[5] + t360 * v[6],
-        t322 * v[0] + t365 * v[1] + t321 * v[2]
-            + (p.i4zz + p.i5yy + p.i6zz + p.i7yy + p.m4 * (t21 + t22) + t237 + 2.0 * t339
-                + 2.0 * t340 + t362 + 2.0 * t363 + p.m7 * (t37 + t38 + t93 + t94 + t148)
-                + p.m5 * (t25 + t56 + t57 + t93) + p.m6 * (t30 + t31 + t93 + t94)) * v[3]
-            + t369 * v[4] + t370 * v[5] + t371 * v[6],
-        t330 * v[0] + t366 * v[1] + t329 * v[2] + t369 * v[3]
-            + (p.i5zz + p.i6yy + p.i7zz + t26 + t106 + t120 + t142) * v[4] + t372 * v[5]
-            + t373 * v[6],
-        t345 * v[0] + t367 * v[1] + t344 * v[2] + t370 * v[3] + t372 * v[4]
-            + (p.i6zz + p.i7yy + t32 + t164 + t341) * v[5] + t374 * v[6],
-        t361 * v[0] + t368 * v[1] + t360 * v[2] + t371 * v[3] + t373 * v[4] + t374 * v[5]
-            + t39 * v[6],
+        ((p.i1zz + p.m1 * (t77 * t77 + t78 * t78 + t79 * t79) - t79 * (p.m1 * t79))
+            + (((t20 * (p.i2xx * t20 + p.i2xy * t21)
+                + t21 * (p.i2xy * t20 + p.i2yy * t21)) + t93 - t84 * t92) + t243)) * v[0]
+            + t252 * v[1] + t246 * v[2] + t230 * v[3] + t214 * v[4] + t198 * v[5]
+            + t182 * v[6],
+        t252 * v[0]
+            + (t14
+                * (t14 * (((t16 * t85 + t17 * t86 + t14 * t87) - t82 * t90 + t93) + t238)
+                    + t13 * t251 - t81 * t250)
+                + t13
+                    * (t14 * t251
+                        + t13
+                            * (((t18 * t88 + t19 * t89
+                                + t13 * (p.i2xz * t18 + p.i2yz * t19 + p.i2zz * t13)) + t93
+                                - t83 * t91) + t241) + t80 * t250)
+                + t80 * (t80 * t249 + t13 * t250) + t81 * (t81 * t249 - t14 * t250))
+                * v[1] + t253 * v[2] + t254 * v[3] + t255 * v[4] + t256 * v[5]
+            + t257 * v[6],
+        t246 * v[0] + t253 * v[1]
+            + (t24 * t244 + t28 * t245 + t32 * t246 + t94 * t247 + t95 * t248
+                + t96 * (t96 * t234 - t28 * t235 + t24 * t236)) * v[2] + t258 * v[3]
+            + t259 * v[4] + t260 * v[5] + t261 * v[6],
+        t230 * v[0] + t254 * v[1] + t258 * v[2]
+            + (t36 * t228 + t40 * t229 + t44 * t230 + t110 * t231 + t111 * t232
+                + t112 * t233) * v[3] + t262 * v[4] + t263 * v[5] + t264 * v[6],
+        t214 * v[0] + t255 * v[1] + t259 * v[2] + t262 * v[3]
+            + (t35 * t212 + t39 * t213 + t43 * t214 + t126 * t215 + t127 * t216
+                + t128 * t217) * v[4] + t265 * v[5] + t266 * v[6],
+        t198 * v[0] + t256 * v[1] + t260 * v[2] + t263 * v[3] + t265 * v[4]
+            + (t57 * t196 + t60 * t197 + t63 * t198 + t142 * t199 + t143 * t200
+                + t144 * t201) * v[5] + t76 * v[6],
+        t182 * v[0] + t257 * v[1] + t261 * v[2] + t264 * v[3] + t266 * v[4] + t76 * v[5]
+            + (p.i7zz + p.m7 * (p.c7y * p.c7y + p.c7x * p.c7x)) * v[6],
     ]
 }
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
@@ -4786,6 +3179,7 @@ pub fn state_matrices(
     p: &Params,
     x: &[f64; STATE],
 ) -> ([[f64; STATE]; STATE], [[f64; DOF]; STATE]) {
+    let q1 = x[0];
     let q2 = x[1];
     let q3 = x[2];
     let q4 = x[3];
@@ -4799,1809 +3193,1196 @@ pub fn state_matrices(
     let dq5 = x[11];
     let dq6 = x[12];
     let dq7 = x[13];
-    let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = q7.cos();
-    let t11 = q7.sin();
-    let t12 = p.o7x * t9;
-    let t13 = p.c2y * p.c2y;
-    let t14 = p.c2x * p.c2x;
-    let t15 = p.c3y * p.c3y;
-    let t16 = p.c3x * p.c3x;
-    let t17 = p.m3 * (t15 + t16);
-    let t18 = p.o3y * t5;
-    let t19 = p.o4x * t4;
-    let t20 = t19 - t18;
-    let t21 = p.o3y * t4;
-    let t22 = p.o4x * t5;
-    let t23 = -t21 - t22;
-    let t24 = p.c4y * p.c4y;
-    let t25 = p.c4x * p.c4x;
-    let t26 = p.c5x * t6;
-    let t27 = p.c5y * p.c5y;
-    let t28 = p.c5x * p.c5x;
-    let t29 = p.m5 * (t27 + t28);
-    let t30 = p.o5x * t6 * t8;
-    let t31 = p.o5y * t9;
-    let t32 = p.o5x * t6 * t9;
-    let t33 = p.o5y * t8;
-    let t34 = p.c6y * p.c6y;
-    let t35 = p.c6x * p.c6x;
-    let t36 = p.m6 * (t34 + t35);
-    let t37 = p.o7x * t10;
-    let t38 = p.c7x * t10;
-    let t39 = p.c7y * t11;
-    let t40 = p.c7y * p.c7y;
-    let t41 = p.c7x * p.c7x;
-    let t42 = p.m7 * (t40 + t41);
-    let t43 = p.o7x * p.m7 * p.c7y * t11;
-    let t44 = p.c7z * p.c7z;
-    let t45 = p.i7zz + t42;
-    let t46 = p.m6 * p.c6x * p.c6y;
-    let t47 = p.m5 * (t28 - t27);
-    let t48 = p.c6z * p.c6z;
-    let t49 = p.m6 * (t35 - t48);
-    let t50 = p.m7 * p.c7y * (-p.c7x - t37);
-    let t51 = p.m6 * p.c6x * p.c6z;
-    let t52 = p.c7x * t11;
-    let t53 = p.c7y * t10;
-    let t54 = -t52 - t53;
-    let t55 = p.m6 * p.c6y * p.c6z;
-    let t56 = p.m5 * p.c5x * p.c5y;
-    let t57 = t56 - p.i5xy;
-    let t58 = p.m5 * p.c5y;
-    let t59 = p.m6 * p.c6z;
-    let t60 = p.m7 * t54 + t58 - t59;
-    let t61 = p.o5x * t60;
-    let t62 = p.o5x * (-p.o5x - 2.0 * t26);
-    let t63 = p.o5y * (p.o5y + 2.0 * p.c5z);
-    let t64 = p.c5z * p.c5z;
-    let t65 = p.m6 * p.c6y;
-    let t66 = p.m7 * p.c7z;
-    let t67 = t65 - t66;
-    let t68 = p.o5y * t67;
-    let t69 = p.m6 * p.c6x;
-    let t70 = p.m7 * (t39 - p.o7x - t38) - t69;
-    let t71 = p.o5x * t70;
-    let t72 = t52 + t53;
-    let t73 = p.o5y * t60;
-    let t74 = p.m5 * p.c5y * p.c5z;
-    let t75 = -p.m5 - p.m6 - p.m7;
-    let t76 = p.o5y * t75;
-    let t77 = t66 - t65;
-    let t78 = p.m5 * p.c5z;
-    let t79 = p.m4 * p.c4x * p.c4y;
-    let t80 = p.m4 * p.c4y;
-    let t81 = p.m5 * (t27 - t28);
-    let t82 = p.m6 * (t48 - t35);
-    let t83 = p.m7 * p.c7y * (p.c7x + t37);
-    let t84 = p.i5xy - t56;
-    let t85 = t59 - t58 + p.m7 * t72;
-    let t86 = p.o4x * t4 * t85;
-    let t87 = p.o5x * t85;
-    let t88 = p.m4 * p.c4x;
-    let t89 = p.c4z * p.c4z;
-    let t90 = p.o5y * t85;
-    let t91 = p.o5x * t4 * t60;
-    let t92 = p.m4 * p.c4x * p.c4z;
-    let t93 = p.m3 * p.c3x * p.c3y;
-    let t94 = p.o5y * (-p.o5y - 2.0 * p.c5z);
-    let t95 = p.o5y * t77;
-    let t96 = t69 + p.m7 * (p.o7x + t38 - t39);
-    let t97 = p.o5x * t96;
-    let t98 = p.m5 + p.m6 + p.m7;
-    let t99 = p.o5y * t98;
-    let t100 = p.o4x * t4 * t60;
-    let t101 = p.o5x * p.o5x;
-    let t102 = p.o5y * p.o5y;
-    let t103 = p.o3y * p.o3y;
-    let t104 = p.o4x * p.o4x;
-    let t105 = p.o3y * (p.o3y - 2.0 * p.c3z);
-    let t106 = p.c3z * p.c3z;
-    let t107 = p.o3y * t4 * t67;
-    let t108 = p.o5x * t5 * t85;
-    let t109 = p.o3y * (p.m3 * p.c3y - p.m4 * p.c4z);
-    let t110 = p.m4 * p.c4y * p.c4z;
-    let t111 = t110 - p.i4yz;
-    let t112 = t4 * t111;
-    let t113 = p.m3 * p.c3y * p.c3z;
-    let t114 = p.o7x * (p.o7x + 2.0 * t38 - 2.0 * t39);
-    let t115 = p.m6 * (t35 + t48);
-    let t116 = p.o5x * t4 * t85;
-    let t117 = p.o3y * t4 * t77;
-    let t118 = p.o5x * t67;
-    let t119 = p.o3y * t77;
-    let t120 = p.o5x * t77;
-    let t121 = p.o4x * t77;
-    let t122 = p.o5x * t6 * t85;
-    let t123 = t21 - p.o5y + t22;
-    let t124 = p.i4yz - t110;
-    let t125 = t5 * t124;
-    let t126 = p.o5x * t5 * t60;
-    let t127 = t4 * t124;
-    let t128 = p.o5x * t6 * t77;
-    let t129 = p.o5x - t18 + t19;
-    let t130 = t5 * t111;
-    let t131 = p.o5x * t6 * t67;
-    let t132 = p.m7 * (t40 + t41 + t114);
-    let t133 = t39 - t38;
-    let t134 = p.i7yy - p.i7xx + p.m7 * (t41 - t40);
-    let t135 = t11 * t134;
-    let t136 = p.m7 * p.c7x * p.c7y;
-    let t137 = t136 - p.i7xy;
-    let t138 = t10 * t137;
-    let t139 = p.o7x * p.m7 * p.c7y;
-    let t140 = t135 + 2.0 * t138 + 2.0 * t139;
-    let t141 = t11 * t140;
-    let t142 = p.o7x * (-p.o7x - 2.0 * t38);
-    let t143 = p.i6xx - p.i6yy + p.i7xx - p.i7zz + p.m6 * (t34 - t35) + t141
-        + p.m7 * (t44 - t41 + t142);
-    let t144 = t9 * t143;
-    let t145 = p.m7 * p.c7x * p.c7z;
-    let t146 = t145 - p.i7xz;
-    let t147 = t10 * t146;
-    let t148 = p.m7 * p.c7y * p.c7z;
-    let t149 = p.i7yz - t148;
-    let t150 = t11 * t149;
-    let t151 = p.o7x * p.m7 * p.c7z;
-    let t152 = p.i6xy - t46 + t147 + t150 + t151;
-    let t153 = t8 * t152;
-    let t154 = t144 + 2.0 * t153;
-    let t155 = t9 * t154;
-    let t156 = p.i7xx - p.i7yy + p.m7 * (t40 - t41);
-    let t157 = t11 * t156;
-    let t158 = p.i7xy - t136;
-    let t159 = t10 * t158;
-    let t160 = t157 - t139 + 2.0 * t159;
-    let t161 = t11 * t160;
-    let t162 = p.o7x * (p.o7x + 2.0 * t38);
-    let t163 = p.m7 * (t41 - t40 + t162);
-    let t164 = p.i5yy - p.i5xx - p.i6xx + p.i6zz - p.i7xx + p.i7yy + t47 + t49
-        + 2.0 * t161 + t163;
-    let t165 = p.i5yy - p.i5xx - p.i6xx + p.i6zz - p.i7xx + p.i7yy + t47 + t49 + t155
-        + 2.0 * t161 + t163;
-    let t166 = t7 * t165;
-    let t167 = t10 * t156;
-    let t168 = t11 * t137;
-    let t169 = p.o7x * p.m7 * p.c7x;
-    let t170 = t167 + 2.0 * t168 - t169;
-    let t171 = p.i6xz + p.i7xy + t50 - t51 + t11 * t170;
-    let t172 = t8 * t171;
-    let t173 = t10 * t149;
-    let t174 = p.i7xz - t145;
-    let t175 = t11 * t174;
-    let t176 = t55 - p.i6yz + t173 + t175;
-    let t177 = t9 * t176;
-    let t178 = t56 - p.i5xy + t172 + t177;
-    let t179 = t6 * t178;
-    let t180 = 2.0 * t61 + t166 + 2.0 * t179;
-    let t181 = t157 - 2.0 * t139 + 2.0 * t159;
-    let t182 = t11 * t181;
-    let t183 = p.i6yy - p.i6xx - p.i7xx + p.i7zz + p.m6 * (t35 - t34) + t182
-        + p.m7 * (t41 - t44 + t162);
-    let t184 = t9 * t183;
-    let t185 = t10 * t174;
-    let t186 = t148 - p.i7yz;
-    let t187 = t11 * t186;
-    let t188 = t46 - p.i6xy - t151 + t185 + t187;
-    let t189 = t8 * t188;
-    let t190 = p.o5y * t96;
-    let t191 = t131 + t184 + 2.0 * t189 + t190;
-    let t192 = t135 + 2.0 * t138 + 2.0 * p.m7 * p.c7y * (p.o7x + t30);
-    let t193 = t11 * t192;
-    let t194 = p.m7 * (-p.o7x - t38) - t69;
-    let t195 = p.o5x * t6 * t194;
-    let t196 = t68 + t195;
-    let t197 = t8 * t196;
-    let t198 = p.i4xx - p.i4yy + p.i5xx - p.i5zz + p.i6xx - p.i6yy + p.i7xx - p.i7zz
-        + p.m5 * (t62 - t28 + t63 + t64) + p.m4 * (t24 - t25) + t7 * t180
-        + 2.0 * t9 * t191 + t193 + 2.0 * t197 + p.m7 * (t44 - t41 - t101 + t102 + t142)
-        + p.m6 * (t34 - t35 - t101 + t102);
-    let t199 = t5 * t198;
-    let t200 = t8 * t143;
-    let t201 = t9 * t188;
-    let t202 = t68 + t200 + 2.0 * t201;
-    let t203 = t6 * t202;
-    let t204 = t7 * t171;
-    let t205 = t71 + t203 + t204;
-    let t206 = p.o5y * t70;
-    let t207 = p.o5y * t8 * t70;
-    let t208 = p.m5 * p.c5x * (-p.o5y - p.c5z);
-    let t209 = p.i5xz + p.i6xy - t46 + t147 + t150 + t151 + t207 + t208;
-    let t210 = t6 * t209;
-    let t211 = t10 * t186;
-    let t212 = t11 * t146;
-    let t213 = p.i6yz - t55 + t211 + t212;
-    let t214 = t8 * t213;
-    let t215 = t73 - p.i5yz + t74 + t214;
-    let t216 = t7 * t215;
-    let t217 = p.o5x * t8 * t77;
-    let t218 = p.o5x * (t76 - t78);
-    let t219 = p.i4xy - t79 + t9 * t205 + t210 + t216 + t217 + t218;
-    let t220 = t4 * t219;
-    let t221 = p.o4x * t9 * t70;
-    let t222 = p.o4x * t8 * t77;
-    let t223 = t76 - t78 - t80;
-    let t224 = p.o4x * t223;
-    let t225 = t199 + 2.0 * t220 + 2.0 * t221 + 2.0 * t222 + 2.0 * t224;
-    let t226 = t5 * t225;
-    let t227 = t184 + 2.0 * t189;
-    let t228 = t135 + 2.0 * t138 + t139;
-    let t229 = t11 * t228;
-    let t230 = p.m7 * (t40 - t41 + t142);
-    let t231 = p.i5xx - p.i5yy + p.i6xx - p.i6zz + p.i7xx - p.i7yy + t81 + t82
-        + 2.0 * t229 + t230;
-    let t232 = p.i5xx - p.i5yy + p.i6xx - p.i6zz + p.i7xx - p.i7yy + t81 + t82
-        + t9 * t227 + 2.0 * t229 + t230;
-    let t233 = t7 * t232;
-    let t234 = t10 * t134;
-    let t235 = t11 * t158;
-    let t236 = t169 + t234 + 2.0 * t235;
-    let t237 = t51 - p.i6xz - p.i7xy + t83 + t11 * t236;
-    let t238 = t8 * t237;
-    let t239 = t9 * t213;
-    let t240 = p.i5xy - t56 + t238 + t239;
-    let t241 = t6 * t240;
-    let t242 = t86 + t87 + t233 + 2.0 * t241;
-    let t243 = p.o4x * t4 * t77;
-    let t244 = t120 + t243;
-    let t245 = t144 + 2.0 * t153 + 2.0 * t6 * t244;
-    let t246 = t9 * t245;
-    let t247 = p.o4x * t4 * t96;
-    let t248 = t97 + t247;
-    let t249 = t8 * t248 + p.m5 * p.c5x * (p.o5x + t19);
-    let t250 = p.o5x * t98;
-    let t251 = t88 + t250;
-    let t252 = p.o4x * t251;
-    let t253 = p.i3yy - p.i3xx - p.i4xx + p.i4zz - p.i5xx + p.i5yy - p.i6xx + p.i6zz
-        - p.i7xx + p.i7yy + p.m3 * (t16 - t15) + 2.0 * t161 + t226 + 2.0 * t7 * t242
-        + t246 + 2.0 * t6 * t249 + 2.0 * p.o4x * t4 * t251
-        + p.m7 * (t41 - t40 + t101 + t104 + t162) + p.m5 * (t28 - t27 + t101 + t104)
-        + p.m6 * (t35 - t48 + t101 + t104) + p.m4 * (t25 - t89 + t104);
-    let t254 = t3 * t253;
-    let t255 = t6 * t165;
-    let t256 = t7 * t240;
-    let t257 = p.o5x * t8 * t96;
-    let t258 = p.o5x * t9 * t77;
-    let t259 = p.o5x * p.m5 * p.c5x;
-    let t260 = t255 + 2.0 * t256 + t257 + t258 + t259;
-    let t261 = t4 * t260;
-    let t262 = p.i5xz + p.i6xy - t46 + t147 + t150 + t151 + t207 + t208 + t9 * t202;
-    let t263 = t5 * t262;
-    let t264 = p.o4x * t8 * t96;
-    let t265 = p.o4x * t9 * t77;
-    let t266 = p.o4x * p.m5 * p.c5x;
-    let t267 = t264 + t265 + t266;
-    let t268 = t261 + t263 + t264 + t265 + t266;
-    let t269 = t9 * t237;
-    let t270 = t8 * t176;
-    let t271 = p.i5yz - t74 + t90 + t270;
-    let t272 = p.i5yz - t74 + t90 + t269 + t270;
-    let t273 = t5 * t272;
-    let t274 = p.o4x * t60 + t91 + t273;
-    let t275 = p.i4xz - p.i5xy + t56 - t92 + t172 + t177;
-    let t276 = t4 * t275;
-    let t277 = p.o4x * p.m4 * p.c4z;
-    let t278 = t93 - p.i3xy + t130 + t7 * t268 + t6 * t274 + t276 - t277;
-    let t279 = t254 + 2.0 * t2 * t278;
-    let t280 = 2.0 * t87 + t233 + 2.0 * t241;
-    let t281 = t7 * t280;
-    let t282 = t128 + t144 + 2.0 * t153 + t206;
-    let t283 = t157 + 2.0 * t159 + 2.0 * p.m7 * p.c7y * (-p.o7x - t30);
-    let t284 = t69 + p.m7 * (p.o7x + t38);
-    let t285 = p.o5x * t6 * t284;
-    let t286 = t95 + t285;
-    let t287 = p.i4yy - p.i4xx - p.i5xx + p.i5zz - p.i6xx + p.i6yy - p.i7xx + p.i7zz
-        + p.m5 * (t28 - t64 + p.o5x * (p.o5x + 2.0 * t26) + t94) + p.m4 * (t25 - t24)
-        + t281 + 2.0 * t9 * t282 + t11 * t283 + 2.0 * t8 * t286
-        + p.m7 * (t41 - t44 + t101 - t102 + t162) + p.m6 * (t35 - t34 + t101 - t102);
-    let t288 = t5 * t287;
-    let t289 = t8 * t183;
-    let t290 = t9 * t152;
-    let t291 = t95 + t289 + 2.0 * t290;
-    let t292 = t6 * t291;
-    let t293 = t7 * t237;
-    let t294 = t97 + t292 + t293;
-    let t295 = p.o5y * t8 * t96;
-    let t296 = p.m5 * p.c5x * (p.o5y + p.c5z);
-    let t297 = t46 - p.i5xz - p.i6xy - t151 + t185 + t187 + t295 + t296;
-    let t298 = t6 * t297;
-    let t299 = t7 * t271;
-    let t300 = p.o5x * t8 * t67;
-    let t301 = p.o5x * (t78 + t99);
-    let t302 = t79 - p.i4xy + t9 * t294 + t298 + t299 + t300 + t301;
-    let t303 = t4 * t302;
-    let t304 = p.o3y * t8 * t70;
-    let t305 = p.o3y * t9 * t67;
-    let t306 = p.o3y * p.m5 * p.c5x;
-    let t307 = t304 + t305 - t306;
-    let t308 = t6 * t307;
-    let t309 = p.o3y * t7 * t60;
-    let t310 = p.o4x * t9 * t96;
-    let t311 = p.o4x * t8 * t67;
-    let t312 = t78 + t80 + t99;
-    let t313 = p.o4x * t312;
-    let t314 = p.o5x * t75;
-    let t315 = t314 - t88;
-    let t316 = p.o3y * t315;
-    let t317 = t288 + 2.0 * t303 + t308 + t309 + t310 + t311 + t313 + t316;
-    let t318 = 2.0 * t61 + 2.0 * t100 + t166 + 2.0 * t179;
-    let t319 = p.o3y * t70 + p.o4x * t6 * t67;
-    let t320 = t131 + t184 + 2.0 * t189 + t190 + t4 * t319;
-    let t321 = t119 + p.o4x * t6 * t70;
-    let t322 = p.o3y * t223;
-    let t323 = p.m5 * p.c5x * t6;
-    let t324 = t314 - t88 - t323;
-    let t325 = t8 * t321 + t322 + p.o4x * t324;
-    let t326 = p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
-        + p.i6xx - p.i6yy + p.i7xx - p.i7zz + p.m3 * (t105 - t16 + t106)
-        + p.m2 * (t13 - t14) + t193 + 2.0 * t197 + t3 * t279 + 2.0 * t5 * t317
-        + t7 * t318 + 2.0 * t9 * t320 + 2.0 * t4 * t325
-        + p.m5 * (t62 - t28 + t63 + t64 + t103 - t104)
-        + p.m7 * (t44 - t41 - t101 + t102 + t103 - t104 + t142)
-        + p.m6 * (t34 - t35 - t101 + t102 + t103 - t104)
-        + p.m4 * (t24 - t25 + t103 - t104);
-    let t327 = t4 * t287;
-    let t328 = t5 * t219;
-    let t329 = t6 * t267;
-    let t330 = p.o4x * t7 * t85;
-    let t331 = p.o3y * t9 * t96;
-    let t332 = p.o3y * t8 * t67;
-    let t333 = p.o3y * t312;
-    let t334 = t252 + t327 + 2.0 * t328 + t329 + t330 + t331 + t332 + t333;
-    let t335 = t95 + t107 + t289 + 2.0 * t290;
-    let t336 = t97 + t247 + t293 + t6 * t335;
-    let t337 = t9 * t336;
-    let t338 = p.o4x * t67 + p.o3y * t6 * t70;
-    let t339 = t309 + t313 + t8 * t338 + p.o3y * t324;
-    let t340 = t4 * t339;
-    let t341 = p.m3 * p.c3x;
-    let t342 = p.o3y * (p.o4x * (-p.m4 - p.m5 - p.m6 - p.m7) - t341);
-    let t343 = p.m3 * p.c3x * p.c3z;
-    let t344 = t79 - p.i3xz - p.i4xy + t298 + t299 + t300 + t301 + t337 + t340 + t342
-        + t343;
-    let t345 = t79 - p.i3xz - p.i4xy + t298 + t299 + t300 + t301 + t5 * t334 + t337
-        + t340 + t342 + t343;
-    let t346 = t6 * t232;
-    let t347 = t7 * t178;
-    let t348 = p.o5x * t8 * t70;
-    let t349 = p.o5x * t9 * t67;
-    let t350 = t346 - t259 + 2.0 * t347 + t348 + t349;
-    let t351 = t5 * t350;
-    let t352 = t4 * t262;
-    let t353 = p.o3y * t8 * t96;
-    let t354 = p.o3y * t9 * t77;
-    let t355 = t306 + t353 + t354;
-    let t356 = t306 + t351 + t352 + t353 + t354;
-    let t357 = t4 * t272;
-    let t358 = p.o3y * t60 + t108 + t357;
-    let t359 = p.i5xy - p.i4xz - t56 + t92 + t238 + t239;
-    let t360 = t5 * t359;
-    let t361 = p.i3yz + t109 + t112 - t113 + t360;
-    let t362 = p.i3yz + t109 + t112 - t113 + t7 * t356 + t6 * t358 + t360;
-    let t363 = t3 * t362;
-    let t364 = p.i2xy - p.m2 * p.c2x * p.c2y + t2 * t345 + t363;
-    let t365 = t1 * t326 + 2.0 * t0 * t364;
-    let t366 = t264 + t266;
-    let t367 = t6 * t366;
-    let t368 = t252 + t330 + t367;
-    let t369 = t4 * t368;
-    let t370 = t257 + t259;
-    let t371 = t6 * t370;
-    let t372 = p.o5x * t7 * t85;
-    let t373 = p.m7 * (t40 + t41 + t101 + t104 + t114);
-    let t374 = p.m5 * (t27 + t28 + t101 + t104);
-    let t375 = p.m6 * (t35 + t48 + t101 + t104);
-    let t376 = p.m4 * (t25 + t89 + t104);
-    let t377 = t2 * t253;
-    let t378 = t4 * t350;
-    let t379 = t46 - p.i5xz - p.i6xy - t151 + t185 + t187 + t295 + t296 + t9 * t291;
-    let t380 = t5 * t379;
-    let t381 = p.o4x * t8 * t70;
-    let t382 = p.o4x * t9 * t67;
-    let t383 = t381 - t266 + t382;
-    let t384 = t378 - t266 + t380 + t381 + t382;
-    let t385 = t9 * t171;
-    let t386 = t73 - p.i5yz + t74 + t214 + t385;
-    let t387 = t5 * t386;
-    let t388 = p.o4x * t85 + t116 + t387;
-    let t389 = t4 * t359;
-    let t390 = p.i3xy - t93 + t125 + t277 + t7 * t384 + t6 * t388 + t389;
-    let t391 = t3 * t390;
-    let t392 = t377 + 2.0 * t391;
-    let t393 = t4 * t198;
-    let t394 = t5 * t302;
-    let t395 = t6 * t383;
-    let t396 = p.o3y * t9 * t70;
-    let t397 = p.o3y * t8 * t77;
-    let t398 = p.o4x * t315;
-    let t399 = t322 + t393 + 2.0 * t394 + t395 + p.o4x * t7 * t60 + t396 + t397 + t398;
-    let t400 = t68 + t117 + t200 + 2.0 * t201;
-    let t401 = p.o4x * t4 * t70;
-    let t402 = t71 + t401;
-    let t403 = t71 + t204 + t6 * t400 + t401;
-    let t404 = t121 + p.o3y * t6 * t96;
-    let t405 = p.o3y * t7 * t85;
-    let t406 = t224 + t8 * t404 + t405 + p.o3y * (t88 + t250 + t323);
-    let t407 = p.i3xz + p.i4xy - t79 + t210 + t216 + t217 + t218 - t343 + t5 * t399
-        + t9 * t403 + t4 * t406 + p.o3y * (t341 + p.o4x * (p.m4 + p.m5 + p.m6 + p.m7));
-    let t408 = t1 * t392 + t0 * t407;
-    let t409 = t7 * t176;
-    let t410 = t118 + t6 * t227 + 2.0 * t409;
-    let t411 = t4 * t202;
-    let t412 = t119 + t5 * t410 + t411;
-    let t413 = t120 + t6 * t154 + 2.0 * t7 * t213;
-    let t414 = t5 * t202;
-    let t415 = t121 + t4 * t413 + t414;
-    let t416 = t0 * t2 * t412 + t1 * t415;
-    let t417 = t71 + 2.0 * t204;
-    let t418 = t6 * t231 - t259 + t8 * t417 + 2.0 * t7 * t57;
-    let t419 = t4 * t209;
-    let t420 = t306 + t353;
-    let t421 = t306 + t353 + t5 * t418 + t419;
-    let t422 = t97 + 2.0 * t293;
-    let t423 = t259 + t6 * t164 + t8 * t422 + 2.0 * t7 * t84;
-    let t424 = t5 * t209;
-    let t425 = t264 + t266 + t4 * t423 + t424;
-    let t426 = t9 * t416 + t0 * t2 * t421 + t1 * t425;
-    let t427 = t0 * t2 * t358 + t1 * t274;
-    let t428 = p.m2 * p.c2y * p.c2z - p.i2yz + t2 * t361;
-    let t429 = t93 - p.i2xz - p.i3xy + p.m2 * p.c2x * p.c2z + t130 + t276 - t277;
-    let t430 = p.i5xy - p.i4xz - t56 + t92 + t122 + t238 + t239 + t7 * t350;
-    let t431 = t2 * t334 + t3 * t430;
-    let t432 = t1 * t431 + t0 * t225;
-    let t433 = t110 - p.i4yz + t7 * t262 + t6 * t272;
-    let t434 = p.o3y * t6 * t60;
-    let t435 = p.i3yz + t109 - t113 + t4 * t433 + t7 * t355 + t434;
-    let t436 = t2 * t344 + t3 * t435;
-    let t437 = p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz + t17 + t246 + 2.0 * t369
-        + 2.0 * t371 + 2.0 * t372 + t373 + t374 + t375 + t376;
-    let t438 = t378 + t380;
-    let t439 = 2.0 * t61 + t100 + t166 + 2.0 * t179 + p.o3y * t5 * t85;
-    let t440 = t3 * t439;
-    let t441 = t2 * t438 + t440;
-    let t442 = t331 + t332 + t333 + t395 + t398;
-    let t443 = t6 * t355;
-    let t444 = t310 + t311 + t313 + t443 + p.o3y * t251;
-    let t445 = t135 + 2.0 * t138 + 2.0 * p.m7 * p.c7y * (p.o7x + t30 + t31);
-    let t446 = t349 - t259 + p.o5x * t8 * t194;
-    let t447 = p.o5y * t9 * t194;
-    let t448 = p.o5y * t8 * t77;
-    let t449 = t4 * t442 - p.i4zz - p.i5yy - p.i6zz - p.i7yy + t5 * t444 + t11 * t445
-        + 2.0 * t6 * t446 + 2.0 * t447 + 2.0 * t448
-        + p.m7 * (t142 - t41 - t44 - t101 - t102) + p.m5 * (t94 - t28 - t64 - t101)
-        + p.m6 * (-t34 - t35 - t101 - t102) + p.m4 * (-t24 - t25);
-    let t450 = t3 * t449;
-    let t451 = t116 + t387;
-    let t452 = t125 + t389 + t6 * t451;
-    let t453 = t7 * t441 + t450 + t2 * t452;
-    let t454 = t5 * t260;
-    let t455 = t4 * t379;
-    let t456 = t454 + t455;
-    let t457 = t7 * t456;
-    let t458 = t4 * t386;
-    let t459 = t126 + t458;
-    let t460 = t6 * t459;
-    let t461 = t5 * t275;
-    let t462 = t127 + t457 + t460 + t461;
-    let t463 = t292 + t293;
-    let t464 = t128 + t144 + 2.0 * t153;
-    let t465 = t5 * t464;
-    let t466 = p.o3y * t6 * t67 + t4 * t463 + t465;
-    let t467 = t298 + t299;
-    let t468 = p.i5zz + p.i6yy + p.i7zz + t29 + t115 + t132 + t371 + t372;
-    let t469 = t5 * t468;
-    let t470 = t304 - t306;
-    let t471 = t309 + t9 * t466 + t4 * t467 + t469 + t6 * t470;
-    let t472 = t68 + t117 + t200 + 2.0 * t201 + p.o4x * t5 * t77;
-    let t473 = p.o3y * t4 * t96;
-    let t474 = p.o4x * t5 * t96;
-    let t475 = t206 + t473 + t474;
-    let t476 = t8 * t475;
-    let t477 = p.i5xz + p.i6xy - t46 + p.m5 * p.c5x * (t21 - p.o5y - p.c5z + t22) + t147
-        + t150 + t151 + t9 * t472 + t476;
-    let t478 = p.o3y * t4 * t60;
-    let t479 = p.o4x * t5 * t60;
-    let t480 = p.i5yz - t74 + t90 + t269 + t270 + t478 + t479;
-    let t481 = t7 * t477 + t6 * t480;
-    let t482 = t3 * t481;
-    let t483 = t2 * t471 + t482;
-    let t484 = t203 + t204;
-    let t485 = t5 * t484;
-    let t486 = t4 * t464;
-    let t487 = p.o4x * t6 * t77 + t485 + t486;
-    let t488 = t9 * t487;
-    let t489 = t210 + t216;
-    let t490 = t5 * t489;
-    let t491 = t4 * t468;
-    let t492 = t330 + t367 + t488 + t490 + t491;
-    let t493 = t135 + 2.0 * t138 + p.m7 * p.c7y * (2.0 * p.o7x + t31);
-    let t494 = p.m7 * (t142 - t41 - t44);
-    let t495 = p.m6 * (-t34 - t35);
-    let t496 = t447 - p.i6zz - p.i7yy + t448 + t11 * t493 + t494 + t495;
-    let t497 = t238 + t239;
-    let t498 = t6 * t497;
-    let t499 = t7 * t496 + t498;
-    let t500 = p.o5x * p.c7y * t7;
-    let t501 = p.o7x * p.c7x;
-    let t502 = t167 + 2.0 * t168 + p.m7 * (t500 - t501);
-    let t503 = p.i6xz + p.i7xy + t50 - t51 + t11 * t502 + p.o5x * t7 * t194;
-    let t504 = p.i6yz - t55 + t211 + t212 + p.o5x * t7 * t77;
-    let t505 = t9 * t503 + t8 * t504;
-    let t506 = t5 * t505;
-    let t507 = t331 + t332;
-    let t508 = t4 * t499 + t506 + t7 * t507;
-    let t509 = t9 * t475;
-    let t510 = p.o4x * t5 * t67;
-    let t511 = t95 + t107 + t510;
-    let t512 = t141 - p.i6zz - p.i7yy + t494 + t495 + t509 + t8 * t511;
-    let t513 = p.o3y * t5 * t96;
-    let t514 = t71 + t204 + t401 + t513;
-    let t515 = p.o4x * t4 * t67;
-    let t516 = p.o3y * t5 * t77;
-    let t517 = t118 + t409 + t515 + t516;
-    let t518 = t6 * t512 + t8 * t514 + t9 * t517;
-    let t519 = t3 * t518;
-    let t520 = t2 * t508 + t519;
-    let t521 = t157 + 2.0 * t159 + p.m7 * p.c7y * (-2.0 * p.o7x - t31);
-    let t522 = p.o5y * t9 * t284;
-    let t523 = p.o5y * t8 * t67;
-    let t524 = p.m7 * (t41 + t44 + t162);
-    let t525 = p.i6zz + p.i7yy + t36 + t11 * t521 + t522 + t523 + t524;
-    let t526 = t7 * t525;
-    let t527 = t172 + t177;
-    let t528 = t526 + t6 * t527;
-    let t529 = t5 * t528;
-    let t530 = t4 * t505;
-    let t531 = t221 + t222;
-    let t532 = t7 * t531;
-    let t533 = t529 + t530 + t532;
-    let t534 = p.m7 * (p.o7x * t133 - t40 - t41);
-    let t535 = t534 - p.i7zz;
-    let t536 = t9 * t535;
-    let t537 = t147 + t150;
-    let t538 = t8 * t537;
-    let t539 = p.o5y * p.m7 * t133;
-    let t540 = t536 + t538 + t539;
-    let t541 = t6 * t540;
-    let t542 = p.c7z - t33;
-    let t543 = p.m7 * p.c7y * t542 - p.i7yz;
-    let t544 = p.m7 * p.c7x * t542 - p.i7xz;
-    let t545 = t10 * t543 + t11 * t544;
-    let t546 = t541 + t7 * t545;
-    let t547 = p.o5x * p.m7 * t54;
-    let t548 = t534 - p.i7zz + p.o5x * p.m7 * t7 * t54;
-    let t549 = t185 + t187;
-    let t550 = t9 * t549;
-    let t551 = p.o5x * p.m7 * t133;
-    let t552 = t8 * t548 + t550 + p.o5x * p.m7 * t6 * t133;
-    let t553 = t5 * t552;
-    let t554 = t38 - t39;
-    let t555 = t4 * t546 + t553 + p.o3y * p.m7 * t6 * t554
-        + p.o3y * p.m7 * t7 * t8 * t72;
-    let t556 = t8 * t174 + p.m7 * p.c7x * (p.o5y + t12 - t21 - t22);
-    let t557 = t8 * t186 + p.m7 * p.c7y * (t21 - p.o5y - t12 + t22);
-    let t558 = t10 * t556 + t11 * t557 + t9 * t45;
-    let t559 = p.m7 * p.c7y * t10 * t123 + p.m7 * p.c7x * t11 * t123;
-    let t560 = t211 + t212 + t8 * t559;
-    let t561 = p.m7 * p.c7y * t10 * t129 + p.m7 * p.c7x * t11 * t129;
-    let t562 = t7 * t558 + t6 * t560 + t9 * t561;
-    let t563 = t3 * t562;
-    let t564 = t2 * t555 + t563;
-    let t565 = p.m7 * (t40 + t41 + p.o7x * t554);
-    let t566 = p.i7zz + t565;
-    let t567 = t8 * t549;
-    let t568 = p.o5y * p.m7 * t554;
-    let t569 = t9 * t566 + t567 + t568;
-    let t570 = t33 - p.c7z;
-    let t571 = p.i7yz + p.m7 * p.c7y * t570;
-    let t572 = p.i7xz + p.m7 * p.c7x * t570;
-    let t573 = t10 * t571 + t11 * t572;
-    let t574 = t7 * t573;
-    let t575 = t6 * t569 + t574;
-    let t576 = t5 * t575;
-    let t577 = t4 * t552;
-    let t578 = p.o4x * p.m7 * t6 * t133;
-    let t579 = p.o4x * p.m7 * t8 * t54;
-    let t580 = p.o4x * p.m7 * t7 * t8 * t54;
-    let t581 = t576 + t577 + t578 + t580;
-    let t582 = t288 + 2.0 * t303 + 2.0 * t310 + 2.0 * t311 + 2.0 * t313;
-    let t583 = t61 + t100 + t166 + 2.0 * t179;
-    let t584 = t118 + t515;
-    let t585 = t184 + 2.0 * t189 + 2.0 * t6 * t584;
-    let t586 = t8 * t402 + p.m5 * p.c5x * (-p.o5x - t19);
-    let t587 = p.i3xx - p.i3yy + p.i4xx - p.i4zz + p.i5xx - p.i5yy + p.i6xx - p.i6zz
-        + p.i7xx - p.i7yy + p.m3 * (t15 - t16) + 2.0 * t229 + t5 * t582 + 2.0 * t7 * t583
-        + t9 * t585 + 2.0 * t6 * t586 + 2.0 * p.o4x * t4 * t315
-        + p.m7 * (t40 - t41 - t101 - t104 + t142) + p.m5 * (t27 - t28 - t101 - t104)
-        + p.m6 * (t48 - t35 - t101 - t104) + p.m4 * (t89 - t25 - t104);
-    let t588 = t2 * t390;
-    let t589 = t3 * t587 + 2.0 * t588;
-    let t590 = p.o3y * t5 * t60;
-    let t591 = 2.0 * t86 + 2.0 * t87 + t233 + 2.0 * t241 + 2.0 * t590;
-    let t592 = t252 + t322 + t329 + t396 + t397;
-    let t593 = t221 + t222 + t224 + t308 + t316;
-    let t594 = t157 + 2.0 * t159 + 2.0 * p.m7 * p.c7y * (-p.o7x - t30 - t31);
-    let t595 = t11 * t594;
-    let t596 = t258 + t259 + p.o5x * t8 * t284;
-    let t597 = t6 * t596;
-    let t598 = t2 * t362;
-    let t599 = t261 + t263;
-    let t600 = t2 * t439;
-    let t601 = t3 * t599 + t600;
-    let t602 = t2 * t449;
-    let t603 = t91 + t273;
-    let t604 = t130 + t276 + t6 * t603;
-    let t605 = t4 * t484;
-    let t606 = t131 + t184 + 2.0 * t189;
-    let t607 = p.o3y * t6 * t77 + t605 + t5 * t606;
-    let t608 = t4 * t489;
-    let t609 = t348 - t259;
-    let t610 = p.m5 * (-t27 - t28) - p.i5zz - p.i6yy - p.i7zz + p.m6 * (-t35 - t48)
-        + t6 * t609 + p.o5x * t7 * t60
-        + p.m7 * (p.o7x * (2.0 * t39 - p.o7x - 2.0 * t38) - t40 - t41);
-    let t611 = t405 + t9 * t607 + t608 + t5 * t610 + t6 * t420;
-    let t612 = t2 * t481;
-    let t613 = t2 * t518;
-    let t614 = t4 * t528;
-    let t615 = t234 + 2.0 * t235 + p.m7 * (t501 - t500);
-    let t616 = t51 - p.i6xz - p.i7xy + t83 + t11 * t615 + p.o5x * t7 * t284;
-    let t617 = p.o5x * t7 * t67;
-    let t618 = t55 - p.i6yz + t173 + t175 + t617;
-    let t619 = t9 * t616 + t8 * t618;
-    let t620 = t396 + t397;
-    let t621 = t614 + t5 * t619 + t7 * t620;
-    let t622 = t4 * t575;
-    let t623 = p.o5x * p.m7 * t72;
-    let t624 = p.i7zz + t565 + p.o5x * p.m7 * t7 * t72;
-    let t625 = t9 * t537;
-    let t626 = p.o5x * p.m7 * t554;
-    let t627 = p.o5x * p.m7 * t6 * t554;
-    let t628 = t8 * t624 + t625 + t627;
-    let t629 = p.o3y * p.m7 * t6 * t133;
-    let t630 = p.o3y * p.m7 * t8 * t54;
-    let t631 = p.o3y * p.m7 * t7 * t8 * t54;
-    let t632 = t622 + t5 * t628 + t629 + t631;
-    let t633 = t2 * t562;
-    let t634 = t6 * t525;
-    let t635 = t7 * t497;
-    let t636 = t7 * t540;
-    let t637 = t6 * t573;
-    let t638 = t8 * t535;
-    let t639 = t0 * t365;
-    let t640 = t1 * (t0 * t326 - 2.0 * t1 * t364);
-    let t641 = t1 * (t2 * t279 + t3 * (t377 - 2.0 * t3 * t278))
-        + 2.0 * t0 * (t598 - t3 * t345);
-    let t642 = t4 * t225;
-    let t643 = t393 - 2.0 * t328;
-    let t644 = t5 * t643;
-    let t645 = p.o4x * t5 * t6 * t9 * t77;
-    let t646 = p.o4x * p.m5 * p.c5x * t5;
-    let t647 = t642 + t644 - 2.0 * t645 - 2.0 * p.o4x * t5 * t7 * t85
-        + 2.0 * t6 * (-p.o4x * t5 * t8 * t96 - t646) - 2.0 * p.o4x * t5 * t251;
-    let t648 = t352 - t454;
-    let t649 = t357 - t126;
-    let t650 = t6 * t649;
-    let t651 = t5 * (t327 - 2.0 * t394);
-    let t652 = p.o4x * t5 * t7 * t60;
-    let t653 = 2.0 * t220 - t288;
-    let t654 = t9 * (-t474 - p.o3y * t5 * t6 * t67);
-    let t655 = t5 * t339;
-    let t656 = t116 - t273;
-    let t657 = t389 - t130 + t7 * (t378 - t263) + t6 * t656;
-    let t658 = t1
-        * (t1
-            * (t3 * (t3 * t647 + 2.0 * t2 * (t112 - t461 + t7 * t648 + t650))
-                + 2.0 * t4 * t317 + 2.0 * t651 - 2.0 * t652 - 2.0 * t5 * t9 * t319
-                - 2.0 * t5 * t325)
-            + 2.0 * t0 * (t2 * (t4 * t334 + t5 * t653 + t654 - t655) + t3 * t657));
-    let t659 = t5 * t368;
-    let t660 = p.o5x * p.m5 * p.c5x * t7;
-    let t661 = t255 - 2.0 * t347;
-    let t662 = t7 * t661;
-    let t663 = p.o5x * p.m7 * p.c7y * t7 * t8 * t11;
-    let t664 = p.o5x * t7 * t8 * t194;
-    let t665 = 2.0 * t660 + t6 * t180 + t662 - 2.0 * p.o5x * t7 * t9 * t67 - 2.0 * t663
-        - 2.0 * t664;
-    let t666 = t6 * t171;
-    let t667 = t666 - t7 * t202;
-    let t668 = t7 * t209;
-    let t669 = t6 * t215;
-    let t670 = t9 * t667 - t668 + t669;
-    let t671 = t5 * t665 + 2.0 * t4 * t670;
-    let t672 = t5 * t671;
-    let t673 = t7 * t9 * t244;
-    let t674 = t7 * (t346 - 2.0 * t256);
-    let t675 = t672 - 2.0 * t673 + 2.0 * t6 * t242 + 2.0 * t674 - 2.0 * t7 * t249;
-    let t676 = 2.0 * t241 - t166;
-    let t677 = t6 * t280;
-    let t678 = 2.0 * t663 - 2.0 * t660 + t674 + t677 - 2.0 * p.o5x * t7 * t9 * t77
-        - 2.0 * p.o5x * t7 * t8 * t284;
-    let t679 = t5 * t678;
-    let t680 = t6 * t237;
-    let t681 = t680 - t7 * t291;
-    let t682 = t7 * t297;
-    let t683 = t6 * t271;
-    let t684 = t9 * t681 - t682 + t683;
-    let t685 = t4 * t684;
-    let t686 = p.o4x * t6 * t85;
-    let t687 = t4 * t678 + 2.0 * t5 * t670 - t7 * t267 + t686;
-    let t688 = t9 * (t680 - t7 * t335);
-    let t689 = p.o3y * p.m5 * p.c5x * t7;
-    let t690 = t4 * (t434 - p.o3y * t7 * t8 * t70 + t689);
-    let t691 = 2.0 * t179 - t233;
-    let t692 = t6 * t356 + t5 * t7 * t691 - t7 * t358;
-    let t693 = t1
-        * (t1
-            * (2.0 * t660 + t662 - 2.0 * t663 - 2.0 * t664
-                + t3 * (t3 * t675 + 2.0 * t2 * (t6 * t268 + t4 * t7 * t676 - t7 * t274))
-                + 2.0 * t5 * (t434 + t679 + 2.0 * t685 - t7 * t307) + t6 * t318
-                + 2.0 * t9 * (-t617 - p.o4x * t4 * t7 * t67)
-                + 2.0 * t4 * (p.o4x * p.m5 * p.c5x * t7 - p.o4x * t7 * t8 * t70))
-            + 2.0 * t0 * (t2 * (t683 - t682 + t5 * t687 + t688 + t690) + t3 * t692));
-    let t694 = t7 * t366;
-    let t695 = t4 * (t686 - t694);
-    let t696 = t7 * t370;
-    let t697 = t8 * t154;
-    let t698 = t200 - 2.0 * t290;
-    let t699 = t9 * t698;
-    let t700 = t697 + t699;
-    let t701 = t270 - t385;
-    let t702 = t6 * t701;
-    let t703 = t7 * t700 + 2.0 * t702;
-    let t704 = t7 * t703;
-    let t705 = t289 - 2.0 * t201;
-    let t706 = t9 * t705;
-    let t707 = p.o5x * p.m7 * p.c7y * t6 * t9 * t11;
-    let t708 = t9 * t196;
-    let t709 = t704 + 2.0 * t8 * t191 + 2.0 * t706 - 2.0 * t707 - 2.0 * t708;
-    let t710 = 2.0 * t189 - t144;
-    let t711 = t6 * t9 * t710;
-    let t712 = p.o5y * t6 * t9 * t70;
-    let t713 = t7 * t9 * t213;
-    let t714 = t8 * t205 - t258 + t711 - t712 - t713;
-    let t715 = 2.0 * t381 - 2.0 * t265 + t5 * t709 + 2.0 * t4 * t714;
-    let t716 = t5 * t715;
-    let t717 = t8 * t245;
-    let t718 = t706 + t8 * t227;
-    let t719 = t214 - t269;
-    let t720 = t6 * t719;
-    let t721 = t7 * (t7 * t718 + 2.0 * t720);
-    let t722 = t699 + t716 + t717 + 2.0 * t721 - 2.0 * t6 * t9 * t248;
-    let t723 = t7 * t719;
-    let t724 = p.o5x * t9 * t96;
-    let t725 = t217 + t6 * t700 + 2.0 * t723 - t724;
-    let t726 = t4 * t725;
-    let t727 = t9 * t710;
-    let t728 = t8 * t202 - p.o5y * t9 * t70 + t727;
-    let t729 = t5 * t728;
-    let t730 = t238 - t177;
-    let t731 = t5 * t6 * t730;
-    let t732 = t4 * t701;
-    let t733 = 2.0 * t699 + 2.0 * t707 + t721 + 2.0 * t8 * t282 - 2.0 * t9 * t286;
-    let t734 = t5 * t733;
-    let t735 = 2.0 * t153 - t184;
-    let t736 = t6 * t9 * t735;
-    let t737 = p.o5y * t6 * t9 * t96;
-    let t738 = t7 * t9 * t176;
-    let t739 = t8 * t294 - t349 + t736 - t737 - t738;
-    let t740 = t4 * t739;
-    let t741 = t6 * (t332 - t396);
-    let t742 = t6 * (t222 - t310);
-    let t743 = t353 - t305 + t4 * t733 + 2.0 * t5 * t714 + t742;
-    let t744 = t8 * t336;
-    let t745 = t4 * t9 * t338;
-    let t746 = t300 + t6 * t718 + 2.0 * t7 * t701 - p.o5x * t9 * t70;
-    let t747 = t7 * (t397 - t331 + t5 * t746 + t4 * t728) + t4 * t6 * t730 + t5 * t719;
-    let t748 = t1
-        * (t1
-            * (t704 + 2.0 * t706 - 2.0 * t707 - 2.0 * t708
-                + t3
-                    * (t3 * t722
-                        + 2.0 * t2 * (t7 * (t222 - t310 + t726 + t729) + t731 + t732))
-                + 2.0 * t5 * (t264 - t382 + t734 + 2.0 * t740 + t741) + 2.0 * t8 * t320
-                - 2.0 * t4 * t9 * t321)
-            + 2.0 * t0
-                * (t2 * (t736 - t349 - t737 - t738 + t5 * t743 + t744 - t745)
-                    + t3 * t747));
-    let t749 = p.o4x * t6 * t9 * t96;
-    let t750 = p.o4x * t4 * t6 * t9 * t96;
-    let t751 = p.o5x * t6 * t9 * t96;
-    let t752 = t10 * t140;
-    let t753 = t11 * (t234 - 2.0 * t168);
-    let t754 = p.o7x * p.m7 * p.c7x * t11;
-    let t755 = t752 + t753 + 2.0 * t754;
-    let t756 = t9 * t755;
-    let t757 = t173 - t212;
-    let t758 = t8 * t757;
-    let t759 = t756 + 2.0 * t758;
-    let t760 = t9 * t759;
-    let t761 = t10 * t160;
-    let t762 = t11 * (t167 - 2.0 * t235);
-    let t763 = t760 - 2.0 * t754 + 2.0 * t761 + 2.0 * t762;
-    let t764 = t7 * t763;
-    let t765 = t11 * (2.0 * t138 - t157);
-    let t766 = t43 + t10 * t170 + t765;
-    let t767 = t185 - t150;
-    let t768 = t8 * t766 + t9 * t767;
-    let t769 = t6 * t768;
-    let t770 = t10 * t181;
-    let t771 = t762 - 2.0 * t754 + t770;
-    let t772 = t9 * t771;
-    let t773 = t211 - t175;
-    let t774 = t8 * t773;
-    let t775 = p.o5y * p.m7 * t54;
-    let t776 = t10 * t192;
-    let t777 = p.o5x * p.m7 * p.c7x * t6 * t8 * t11;
-    let t778 = t753 + 2.0 * t754 + t7 * (2.0 * t551 + t764 + 2.0 * t769)
-        + 2.0 * t9 * (t772 + 2.0 * t774 + t775) + t776 + 2.0 * t777;
-    let t779 = t9 * t773;
-    let t780 = t8 * t755 + 2.0 * t779;
-    let t781 = t6 * t780;
-    let t782 = t7 * t766;
-    let t783 = p.o5y * p.m7 * t8 * t72;
-    let t784 = t173 - t212 + t783;
-    let t785 = t6 * t784;
-    let t786 = t147 - t187;
-    let t787 = t8 * t786;
-    let t788 = t7 * (t539 + t787);
-    let t789 = t9 * (t623 + t781 + t782) + t785 + t788;
-    let t790 = p.o4x * p.m7 * t9 * t72;
-    let t791 = t5 * t778 + 2.0 * t4 * t789 + 2.0 * t790;
-    let t792 = t5 * t791;
-    let t793 = p.o4x * p.m7 * t4 * t554;
-    let t794 = t772 + 2.0 * t774;
-    let t795 = t9 * t794;
-    let t796 = t10 * t228;
-    let t797 = 2.0 * t753 + 2.0 * t754 + t795 + 2.0 * t796;
-    let t798 = t7 * t797;
-    let t799 = t11 * (2.0 * t159 - t135);
-    let t800 = t10 * t236 - t43 + t799;
-    let t801 = t8 * t800;
-    let t802 = t9 * t786;
-    let t803 = t801 + t802;
-    let t804 = t6 * t803;
-    let t805 = p.o4x * p.m7 * t4 * t54;
-    let t806 = t760 - 2.0 * t754 + 2.0 * t761 + 2.0 * t762 + t792
-        + 2.0 * t7 * (t626 + t793 + t798 + 2.0 * t804) + 2.0 * t6 * t8 * (t547 + t805);
-    let t807 = t7 * t803;
-    let t808 = p.o5x * p.m7 * t8 * t54;
-    let t809 = t6 * t763 + 2.0 * t807 + t808;
-    let t810 = t4 * t809;
-    let t811 = t9 * t780;
-    let t812 = t173 - t212 + t783 + t811;
-    let t813 = t5 * t812;
-    let t814 = p.o5x * p.m7 * t4 * t133;
-    let t815 = t9 * t800;
-    let t816 = t8 * t767;
-    let t817 = t568 + t815 + t816;
-    let t818 = t5 * t817;
-    let t819 = p.o4x * p.m7 * t133 + t814 + t818;
-    let t820 = t4 * t768;
-    let t821 = t7 * (2.0 * t626 + t798 + 2.0 * t804);
-    let t822 = p.o5y * p.m7 * t72;
-    let t823 = t762 - 2.0 * t754 - 2.0 * t777 + t821
-        + 2.0 * t9 * (t756 + 2.0 * t758 + t822) + t10 * t283;
-    let t824 = t5 * t823;
-    let t825 = t9 * t757;
-    let t826 = t8 * t771 + 2.0 * t825;
-    let t827 = t6 * t826;
-    let t828 = t7 * t800;
-    let t829 = p.o5y * p.m7 * t8 * t54;
-    let t830 = t6 * (t211 - t175 + t829);
-    let t831 = t7 * (t568 + t816);
-    let t832 = t9 * (t547 + t827 + t828) + t830 + t831;
-    let t833 = t4 * t832;
-    let t834 = p.o3y * p.m7 * t6 * t8 * t72;
-    let t835 = p.o3y * p.m7 * t7 * t133;
-    let t836 = p.o4x * p.m7 * t9 * t54;
-    let t837 = p.o4x * p.m7 * t4 * t133;
-    let t838 = p.o4x * p.m7 * t6 * t8 * t72;
-    let t839 = p.o4x * p.m7 * t6 * t8 * t54;
-    let t840 = p.o4x * p.m7 * t7 * t554;
-    let t841 = p.o3y * p.m7 * t9 * t54;
-    let t842 = t4 * t823 + 2.0 * t5 * t789 + t839 + t840 + t841;
-    let t843 = t9 * (t547 + t805 + t827 + t828);
-    let t844 = t4 * (t834 + t835);
-    let t845 = t6 * t797 + 2.0 * t7 * t768 + p.o5x * p.m7 * t8 * t72;
-    let t846 = p.o3y * p.m7 * t133 + p.o5x * p.m7 * t5 * t554 + t4 * t817;
-    let t847 = t7 * (t630 + t5 * t845 + t4 * t812) + t6 * t846 + t5 * t803;
-    let t848 = t1
-        * (t1
-            * (t753 + 2.0 * t754 + t776 + 2.0 * t777
-                + t3
-                    * (t3 * t806
-                        + 2.0 * t2 * (t7 * (t579 + t810 + t813) + t6 * t819 + t820))
-                + 2.0 * t5 * (t824 + 2.0 * t833 + t834 + t835 + t836)
-                + t7 * (2.0 * t551 + t764 + 2.0 * t769 + 2.0 * t837)
-                + 2.0 * t9 * (t772 + 2.0 * t774 + t775 + p.o3y * p.m7 * t4 * t72)
-                + 2.0 * p.o4x * p.m7 * t4 * t6 * t8 * t72)
-            + 2.0 * t0 * (t2 * (t830 + t831 + t5 * t842 + t843 + t844) + t3 * t847));
-    let t849 = t4 * (t839 + t840);
-    let t850 = p.o5x * p.m7 * t6 * t8 * t54;
-    let t851 = p.o5x * p.m7 * t7 * t554;
-    let t852 = p.o7x * p.m7 * (-2.0 * t52 - 2.0 * t53);
-    let t853 = t2 * t408;
-    let t854 = t1 * t3 * (2.0 * t588 - t254);
-    let t855 = t7 * (-t0 * t3 * t9 * t412 - t0 * t3 * t421);
-    let t856 = t0 * t3 * t6 * t358;
-    let t857 = t0 * t3 * t361;
-    let t858 = t455 - t351;
-    let t859 = t6 * (t458 - t108);
-    let t860 = t127 - t360 + t7 * t858 + t859;
-    let t861 = p.o4x * t5 * t70;
-    let t862 = t4 * t399 + t5 * (2.0 * t303 - t199)
-        + t9 * (-p.o3y * t5 * t6 * t77 - t861) - t5 * t406;
-    let t863 = t3 * (t1 * (t2 * t647 + 2.0 * t3 * t860) + t0 * t862);
-    let t864 = t7
-        * (t9 * (t0 * t2 * (t4 * t410 - t414) + t1 * (t411 - t5 * t413))
-            + t0 * t2 * (t4 * t418 - t424) + t1 * (t419 - t5 * t423));
-    let t865 = t6 * (t0 * t2 * t656 + t1 * t649);
-    let t866 = t0 * t2 * (t389 - t130);
-    let t867 = t1 * (t112 - t461);
-    let t868 = t6 * t384 + t4 * t7 * t691 - t7 * t388;
-    let t869 = p.o3y * t6 * t85;
-    let t870 = t669 - t668
-        + t5 * (t4 * t665 + 2.0 * t5 * t684 - t7 * t383 + p.o4x * t6 * t60)
-        + t9 * (t666 - t7 * t400) + t4 * (t869 - t689 - p.o3y * t7 * t8 * t96);
-    let t871 = t3 * (t1 * (t2 * t675 + 2.0 * t3 * t868) + t0 * t870);
-    let t872 = t6 * t426;
-    let t873 = t6 * t8 * t171;
-    let t874 = t7
-        * (t9
-            * (t0 * t2 * t5 * (2.0 * t6 * t176 - t7 * t227)
-                + t1 * t4 * (2.0 * t6 * t213 - t7 * t154))
-            + t0 * t2 * t5 * (2.0 * t873 - t7 * t231 + 2.0 * t6 * t57)
-            + t1 * t4 * (2.0 * t6 * t8 * t237 - t7 * t164 + 2.0 * t6 * t84));
-    let t875 = t7 * t427;
-    let t876 = t4 * t746;
-    let t877 = t8 * t291 - p.o5y * t9 * t96 + t9 * t735;
-    let t878 = t5 * t877;
-    let t879 = t172 - t239;
-    let t880 = t5 * t6 * t879;
-    let t881 = t4 * t719;
-    let t882 = t7 * (t311 - t221 + t876 + t878) + t880 + t881;
-    let t883 = t6 * (t311 - t221);
-    let t884 = t711 - t258 - t712 - t713
-        + t5 * (t304 - t354 + t4 * t709 + 2.0 * t5 * t739 + t883) + t8 * t403
-        - t4 * t9 * t404;
-    let t885 = t3 * (t1 * (t2 * t722 + 2.0 * t3 * t882) + t0 * t884);
-    let t886 = t7
-        * (t8 * t416
-            + t9
-                * (t0 * t2 * (t5 * t6 * t705 + t4 * t710)
-                    + t1 * (t4 * t6 * t698 + t5 * t710))
-            + t0 * t2 * (-t331 - t5 * t9 * t417 - p.o5y * t4 * t9 * t70)
-            + t1 * (-t310 - t4 * t9 * t422 - p.o5y * t5 * t9 * t70));
-    let t887 = t6 * (t0 * t2 * t4 * t730 + t1 * t5 * t730);
-    let t888 = t0 * t2 * t5 * t719;
-    let t889 = t1 * t4 * t701;
-    let t890 = t4 * t845;
-    let t891 = t211 - t175 + t829 + t9 * t826;
-    let t892 = t5 * t891;
-    let t893 = p.o5x * p.m7 * t4 * t554;
-    let t894 = t9 * t766;
-    let t895 = t539 + t787 + t894;
-    let t896 = t5 * t895;
-    let t897 = t4 * t803;
-    let t898 = t7 * (t890 + t892 + p.o4x * p.m7 * t8 * t72)
-        + t6 * (p.o4x * p.m7 * t554 + t893 + t896) + t897;
-    let t899 = p.o4x * p.m7 * t7 * t133;
-    let t900 = p.o3y * p.m7 * t9 * t72;
-    let t901 = p.o4x * p.m7 * t4 * t72;
-    let t902 = p.o3y * p.m7 * t6 * t8 * t54;
-    let t903 = p.o3y * p.m7 * t7 * t554;
-    let t904 = t785 + t788 + t5 * (t838 + t4 * t778 + 2.0 * t5 * t832 + t899 + t900)
-        + t9 * (t623 + t781 + t782 + t901) + t4 * (t902 + t903);
-    let t905 = t3 * (t1 * (t2 * t806 + 2.0 * t3 * t898) + t0 * t904);
-    let t906 = t7
-        * (t9
-            * (t0 * t2 * (t5 * (t6 * t794 + 2.0 * t7 * t767) + t4 * t780)
-                + t1 * (t4 * (t6 * t759 + 2.0 * t7 * t786) + t5 * t780))
-            + t0 * t2
-                * (t630
-                    + t5
-                        * (t6 * (2.0 * t753 + 2.0 * t754 + 2.0 * t796)
-                            + t8 * (t623 + 2.0 * t782)) + t4 * t784)
-            + t1
-                * (t579
-                    + t4
-                        * (t6 * (2.0 * t761 - 2.0 * t754 + 2.0 * t762)
-                            + t8 * (t547 + 2.0 * t828)) + t5 * t784));
-    let t907 = t6 * (t0 * t2 * t846 + t1 * t819);
-    let t908 = t0 * t2 * t5 * t803;
-    let t909 = t1 * t4 * t768;
-    let t910 = t5 * (t0 * t431 - t1 * t225);
-    let t911 = t0 * t436;
-    let t912 = t1 * t437;
-    let t913 = t4 * t432;
-    let t914 = t5 * (t1 * t2 * t653 + t0 * t643);
-    let t915 = t1 * (t2 * (t654 - t655) - t3 * t5 * t433);
-    let t916 = t0 * (-2.0 * t645 - 2.0 * t659);
-    let t917 = t5 * (t1 * (t2 * t687 + t3 * (t6 * t350 - t372 + t7 * t691)) + t0 * t671);
-    let t918 = t1
-        * (t2 * (t683 - t682 + t688 + t690)
-            + t3 * (t443 - t309 + t4 * (t6 * t262 - t7 * t272)));
-    let t919 = t0 * (2.0 * t122 - 2.0 * t673 + 2.0 * t695 - 2.0 * t696);
-    let t920 = t5 * (t1 * (t2 * t743 + t3 * (t214 - t269 + t7 * t746)) + t0 * t715);
-    let t921 = t6 * t730;
-    let t922 = t397 - t331;
-    let t923 = t1
-        * (t2 * (t736 - t349 - t737 - t738 + t744 - t745)
-            + t3 * (t4 * (t7 * t728 + t921) + t7 * t922));
-    let t924 = t0 * (t699 + t717 - 2.0 * t750 - 2.0 * t751);
-    let t925 = t5
-        * (t1 * (t2 * t842 + t3 * (t627 + t801 + t802 + t7 * t845)) + t0 * t791);
-    let t926 = t1
-        * (t2 * (t830 + t831 + t843 + t844)
-            + t3 * (t629 + t631 + t4 * (t7 * t812 + t6 * t817)));
-    let t927 = t0 * (t760 + 2.0 * t849 + 2.0 * t850 + 2.0 * t851 + t852);
-    let t928 = t0 * t453;
-    let t929 = t1 * t462;
-    let t930 = t1 * (t602 + t7 * (t600 - t3 * t438) - t3 * t452);
-    let t931 = p.o3y * t4 * t85 - t479;
-    let t932 = t4 * t444 - t5 * t442;
-    let t933 = t276 - t125 + t7 * (t261 - t380) + t6 * (t91 - t387);
-    let t934 = -2.0 * t663 - t4 * t7 * t383 - t5 * t7 * t355 - 2.0 * t7 * t446;
-    let t935 = t1
-        * (t6 * t441 + t7 * (t2 * t4 * t691 + t3 * t661) + t3 * t934 - t2 * t7 * t451);
-    let t936 = t6 * t456;
-    let t937 = t5 * t7 * t676;
-    let t938 = t7 * t459;
-    let t939 = t0 * (t936 + t937 - t938);
-    let t940 = p.o5y * t8 * t194;
-    let t941 = p.o5y * t9 * t77;
-    let t942 = t4 * (t353 - t305 + t883) + t5 * (t264 - t382 + t6 * t922)
-        + 2.0 * p.m7 * p.c7y * t11 * (t33 - t32) + 2.0 * t6 * (t300 - p.o5x * t9 * t194)
-        + 2.0 * t940 - 2.0 * t941;
-    let t943 = t1
-        * (t7 * (t2 * (t876 + t878) + t3 * t703) + t3 * t942 + t2 * (t880 + t881));
-    let t944 = t7 * (t5 * t725 + t4 * t877);
-    let t945 = t4 * t6 * t879;
-    let t946 = t5 * t701;
-    let t947 = t0 * (t944 + t945 + t946);
-    let t948 = 2.0 * t551 + t764 + 2.0 * t769 + t837 + p.o3y * p.m7 * t5 * t554;
-    let t949 = p.o5y * p.m7 * p.c7x * t9 * t11;
-    let t950 = t753 + 2.0 * t754 + 2.0 * t777 + t4 * (t838 + t841) + t5 * (t836 + t902)
-        + t10 * t445 + 2.0 * t949;
-    let t951 = t1
-        * (t7 * (t2 * (t890 + t892) + t3 * t948) + t3 * t950
-            + t2 * (t897 + t6 * (t893 + t896)));
-    let t952 = t7 * (t5 * t809 + t4 * t891);
-    let t953 = t6 * (p.o5x * p.m7 * t5 * t133 + t4 * t895);
-    let t954 = t5 * t768;
-    let t955 = t0 * (t952 + t953 + t954);
-    let t956 = t0 * t483;
-    let t957 = t1 * t492;
-    let t958 = t1 * (t612 - t3 * t471);
-    let t959 = t247 - t513;
-    let t960 = t7 * (p.m5 * p.c5x * t20 + t9 * (t243 - t516) + t8 * t959)
-        + t6 * (t100 - t590);
-    let t961 = t1 * (t2 * (t491 + t9 * (t486 - t5 * t463) - t5 * t467) + t3 * t960);
-    let t962 = t9 * (t605 - t465);
-    let t963 = t0 * (t608 - t469 + t962);
-    let t964 = t122 - t696;
-    let t965 = t6 * t477 - t7 * t480;
-    let t966 = t669 - t668;
-    let t967 = t686 - t694 + t9 * (t5 * t667 - p.o4x * t7 * t77 - p.o5x * t4 * t7 * t77)
-        + t5 * t966 + t4 * t964;
-    let t968 = t921 + t7 * (t727 - t509 + t8 * t472);
-    let t969 = t1
-        * (t2
-            * (t8 * t466 + t9 * (t4 * t6 * t735 + t5 * t698) + t4 * (-t737 - t738)
-                - p.o5x * t5 * t6 * t9 * t96 - p.o3y * t6 * t9 * t70) + t3 * t968);
-    let t970 = t8 * t487;
-    let t971 = t9 * (t5 * t6 * t710 + t4 * t698);
-    let t972 = -t712 - t713;
-    let t973 = t5 * t972;
-    let t974 = p.o5x * t4 * t6 * t9 * t96;
-    let t975 = t0 * (t970 - t749 + t971 + t973 - t974);
-    let t976 = t850 + t851 + t852;
-    let t977 = t822 + p.o3y * p.m7 * t4 * t54 + p.o4x * p.m7 * t5 * t54;
-    let t978 = t7 * (t173 - t212 + t811 + t8 * t977)
-        + t6
-            * (t568 + t815 + t816 + p.o3y * p.m7 * t4 * t133 + p.o4x * p.m7 * t5 * t133);
-    let t979 = t1
-        * (t2
-            * (t834 + t835 + t9 * (t4 * (t827 + t828) + t5 * t759) + t4 * (t830 + t831)
-                + t5 * t976) + t3 * t978);
-    let t980 = t781 + t782;
-    let t981 = t9 * (t5 * t980 + t4 * t759);
-    let t982 = t785 + t788;
-    let t983 = t5 * t982;
-    let t984 = t4 * t976;
-    let t985 = t0 * (t839 + t840 + t981 + t983 + t984);
-    let t986 = t0 * t520;
-    let t987 = t1 * t533;
-    let t988 = t1 * (t613 - t3 * t508);
-    let t989 = t6 * (t9 * t959 + t8 * (t515 - p.o3y * t5 * t67)) + t8 * (t473 - t861)
-        + t9 * (t117 - t510);
-    let t990 = t1 * (t2 * (t530 - t5 * t499) + t3 * t989);
-    let t991 = t0 * (t614 - t506);
-    let t992 = p.o5x * p.m7 * p.c7y * t6 * t11;
-    let t993 = t9 * (t195 + t992) + p.o5x * t6 * t8 * t77;
-    let t994 = t873 - t7 * t512 + t6 * t9 * t176;
-    let t995 = t1 * (t2 * (t4 * (t6 * t496 - t635) + t5 * t993 + t6 * t507) + t3 * t994);
-    let t996 = t634 - t7 * t527;
-    let t997 = t5 * t996;
-    let t998 = t4 * t993;
-    let t999 = t6 * t531;
-    let t1000 = t0 * (t997 + t998 + t999);
-    let t1001 = p.o5y * p.m7 * p.c7y * t8 * t11;
-    let t1002 = t8 * t503 - t9 * t504;
-    let t1003 = t6 * (t476 - t9 * t511) - t9 * t514 + t8 * t517;
-    let t1004 = p.o5y * t8 * t284;
-    let t1005 = p.o5y * t9 * t67;
-    let t1006 = t1004 - t1001 - t1005;
-    let t1007 = t702 + t7 * t1006;
-    let t1008 = t5 * t1007 + t4 * t1002 + t7 * (t381 - t265);
-    let t1009 = p.o5x * p.m7 * p.c7x * t7 * t11;
-    let t1010 = t787 + t9 * (t43 + t765 + t10 * t502 + t1009);
-    let t1011 = p.o3y * p.m7 * t7 * t9 * t54;
-    let t1012 = t6 * (t752 + t753 + 2.0 * t754 + t9 * t977)
-        + t8 * (t623 + t782 + t901 + p.o3y * p.m7 * t5 * t54) + t7 * t9 * t767;
-    let t1013 = t1
-        * (t2
-            * (t4 * (t804 + t7 * (t753 + 2.0 * t754 + t949 + t10 * t493)) + t5 * t1010
-                + t1011) + t3 * t1012);
-    let t1014 = t762 - 2.0 * t754 - t949 + t10 * t521;
-    let t1015 = t769 + t7 * t1014;
-    let t1016 = t5 * t1015;
-    let t1017 = t4 * t1010;
-    let t1018 = p.o4x * p.m7 * t7 * t9 * t72;
-    let t1019 = t0 * (t1016 + t1017 + t1018);
-    let t1020 = t0 * t564;
-    let t1021 = t1 * t581;
-    let t1022 = t1 * (t633 - t3 * t555);
-    let t1023 = t7 * (p.m7 * p.c7x * t10 * (t18 - t19) + p.m7 * p.c7y * t11 * t20)
-        + t6 * t8 * (p.m7 * p.c7y * t10 * t20 + p.m7 * p.c7x * t11 * t20)
-        + t9 * (p.m7 * p.c7y * t10 * t23 + p.m7 * p.c7x * t11 * t23);
-    let t1024 = t1 * (t2 * (t577 - t5 * t546) + t3 * t1023);
-    let t1025 = t0 * (t622 - t553);
-    let t1026 = p.o5x * p.m7 * t7 * t133;
-    let t1027 = t850 - t1026;
-    let t1028 = t6 * t558 - t7 * t560;
-    let t1029 = t1
-        * (t2 * (t834 - t903 + t4 * (t6 * t545 - t636) + t5 * t1027) + t3 * t1028);
-    let t1030 = t637 - t7 * t569;
-    let t1031 = t5 * t1030;
-    let t1032 = t4 * t1027;
-    let t1033 = t0 * (t839 - t899 + t1031 + t1032);
-    let t1034 = t638 - t625;
-    let t1035 = p.o5y * p.m7 * p.c7y * t9 * t10;
-    let t1036 = t567 - t9 * t548;
-    let t1037 = p.o3y * p.m7 * t7 * t9 * t72;
-    let t1038 = t7
-        * (t10 * (p.o7x * p.m7 * p.c7x * t8 - t9 * t174)
-            + t11 * (-t9 * t186 - p.o7x * p.m7 * p.c7y * t8) + t8 * t45) - t6 * t9 * t559
-        + t8 * t561;
-    let t1039 = t1
-        * (t2 * (t4 * (t6 * t1034 + t7 * (t949 + t1035)) + t5 * t1036 - t1037)
-            + t3 * t1038);
-    let t1040 = -t949 - t1035;
-    let t1041 = t6 * (t8 * t566 - t550) + t7 * t1040;
-    let t1042 = t5 * t1041;
-    let t1043 = t4 * t1036;
-    let t1044 = p.o4x * p.m7 * t7 * t9 * t54;
-    let t1045 = t0 * (t1042 + t1043 - t1044);
-    let t1046 = t758 + t822 + p.o7x * p.m7 * t9 * t72;
-    let t1047 = t779 + t8 * (t1026 + p.o7x * p.m7 * t72) + p.o5x * p.m7 * t6 * t72;
-    let t1048 = t7 * (t10 * t557 - t11 * t556)
-        + t6
-            * (t147 - t187
-                + t8 * (p.m7 * p.c7x * t10 * t123 - p.m7 * p.c7y * t11 * t123))
-        + t9 * (p.m7 * p.c7x * t10 * t129 - p.m7 * p.c7y * t11 * t129);
-    let t1049 = t10 * t572 - t11 * t571;
-    let t1050 = t6 * (t774 + t775 + p.o7x * p.m7 * t9 * t54) + t7 * t1049;
-    let t1051 = p.o4x * p.m7 * t6 * t72 + t5 * t1050 + t4 * t1047
-        + p.o4x * p.m7 * t7 * t8 * t133;
-    let t1052 = t2 * t589;
-    let t1053 = t3 * (t2 * t587 - 2.0 * t391);
-    let t1054 = t3
-        * (t3
-            * (t651 - 2.0 * t652 + t4 * t582 - 2.0 * p.o4x * t5 * t6 * t9 * t67
-                + 2.0 * t6 * (t646 - p.o4x * t5 * t8 * t70) - 2.0 * p.o4x * t5 * t315)
-            + 2.0 * t2 * t860);
-    let t1055 = t7 * (2.0 * t478 - 2.0 * p.o4x * t5 * t85);
-    let t1056 = t5 * t592;
-    let t1057 = t4 * t593;
-    let t1058 = t3
-        * (t3
-            * (2.0 * t662 + t5 * (t679 + 2.0 * t685) + 2.0 * t6 * t583
-                - 2.0 * t7 * t9 * t584 - 2.0 * t7 * t586) + 2.0 * t2 * t868);
-    let t1059 = t6 * t591;
-    let t1060 = t4 * t7 * t267;
-    let t1061 = t5 * t7 * t307;
-    let t1062 = t7 * t596;
-    let t1063 = t3
-        * (t3
-            * (2.0 * t704 + t706 + t5 * (2.0 * t264 - 2.0 * t382 + t734 + 2.0 * t740)
-                + t8 * t585 - 2.0 * t6 * t9 * t402) + 2.0 * t2 * t882);
-    let t1064 = t4 * (t304 - t354 + t742);
-    let t1065 = t5 * (t381 - t265 + t741);
-    let t1066 = p.m7 * p.c7y * t11 * (t32 - t33);
-    let t1067 = t6 * (t217 - p.o5x * t9 * t284);
-    let t1068 = t3
-        * (t3
-            * (2.0 * t753 + 2.0 * t754 + t795 + 2.0 * t796
-                + t5 * (t824 + 2.0 * t833 + 2.0 * t836)
-                + 2.0 * t7 * (t551 + t764 + 2.0 * t769 + t837)
-                + 2.0 * t6 * t8 * (t623 + t901)) + 2.0 * t2 * t898);
-    let t1069 = t7
-        * (2.0 * t626 + 2.0 * t793 + t798 + 2.0 * t804 + 2.0 * p.o3y * p.m7 * t5 * t133);
-    let t1070 = t4 * (t839 + t900);
-    let t1071 = t5 * (t790 + t834);
-    let t1072 = t10 * t594;
-    let t1073 = t3 * t862;
-    let t1074 = t2 * t657;
-    let t1075 = t3 * t870;
-    let t1076 = t2 * t692;
-    let t1077 = t3 * t884;
-    let t1078 = t2 * t747;
-    let t1079 = t3 * t904;
-    let t1080 = t2 * t847;
-    let t1081 = t7 * (t2 * t599 - t440);
-    let t1082 = t2 * t604;
-    let t1083 = t6 * t601;
-    let t1084 = t7 * (t3 * t4 * t676 + t2 * t661);
-    let t1085 = t2 * t934;
-    let t1086 = t3 * t7 * t603;
-    let t1087 = t7 * (t3 * (t726 + t729) + t2 * t703);
-    let t1088 = t2 * t942;
-    let t1089 = t3 * (t731 + t732);
-    let t1090 = t7 * (t3 * (t810 + t813) + t2 * t948);
-    let t1091 = t2 * t950;
-    let t1092 = t3 * (t820 + t6 * (t814 + t818));
-    let t1093 = t2 * t611;
-    let t1094 = t3 * (t9 * (t4 * t606 - t485) - t490 + t4 * t610);
-    let t1095 = t2 * t960;
-    let t1096 = t3
-        * (t8 * t607 + t9 * (t4 * t6 * t710 + t5 * t705) + t4 * t972
-            - p.o5x * t5 * t6 * t9 * t70 - p.o3y * t6 * t9 * t96);
-    let t1097 = t2 * t968;
-    let t1098 = p.o5x * p.m7 * t6 * t8 * t72;
-    let t1099 = t3
-        * (t902 + t903 + t9 * (t4 * t980 + t5 * t794) + t4 * t982
-            + t5 * (t1026 + t1098 + p.o7x * p.m7 * (2.0 * t52 + 2.0 * t53)));
-    let t1100 = t2 * t978;
-    let t1101 = t2 * t621;
-    let t1102 = t2 * t989;
-    let t1103 = t3 * (t4 * t619 - t529);
-    let t1104 = t2 * t994;
-    let t1105 = t3
-        * (t4 * t996 + t5 * (t9 * (t285 - t992) + p.o5x * t6 * t8 * t67) + t6 * t620);
-    let t1106 = t2 * t1012;
-    let t1107 = t3
-        * (t1037 + t4 * t1015 + t5 * (t816 + t9 * (t799 - t43 - t1009 + t10 * t615)));
-    let t1108 = t2 * t632;
-    let t1109 = t3 * (t4 * t628 - t576);
-    let t1110 = t2 * t1023;
-    let t1111 = t3 * (t902 - t835 + t4 * t1030 + t5 * (t1098 - t851));
-    let t1112 = t2 * t1028;
-    let t1113 = t3 * (t4 * t1041 - t1011 + t5 * (t538 - t9 * t624));
-    let t1114 = t2 * t1038;
-    let t1115 = t7 * t877;
-    let t1116 = t6 * t879;
-    let t1117 = t7 * t891;
-    let t1118 = t6 * t895;
-    let t1119 = t6 * t1014;
-    let t1120 = t7 * t1034;
-    let t1121 = t6 * t1040;
-    let t1122 = 0.5 * t639 + 0.5 * t640;
-    let t1123 = 0.5 * t642 + 0.5 * t644 - t645 + 0.5 * t658 - t659;
-    let t1124 = t122 + 0.5 * t672 - t673 + 0.5 * t693 + t695 - t696;
-    let t1125 = 0.5 * t699 + 0.5 * t716 + 0.5 * t717 + 0.5 * t748 - t750 - t751;
-    let t1126 = 0.5 * t760 + 0.5 * t792 + 0.5 * t848 + t849 + t850 + t851 + 0.5 * t852;
-    let t1127 = 0.5 * t853 + 0.5 * t854 + 0.5 * t855 - 0.5 * t856 - 0.5 * t857
-        + 0.5 * t910 + 0.5 * t911 - 0.5 * t912;
-    let t1128 = 0.5 * t863 + 0.5 * t864 + 0.5 * t865 + 0.5 * t866 + 0.5 * t867
-        + 0.5 * t928 - 0.5 * t929;
-    let t1129 = 0.5 * t871 + 0.5 * t872 + 0.5 * t874 - 0.5 * t875 + 0.5 * t956
-        - 0.5 * t957;
-    let t1130 = 0.5 * t885 + 0.5 * t886 + 0.5 * t887 + 0.5 * t888 + 0.5 * t889
-        + 0.5 * t986 - 0.5 * t987;
-    let t1131 = 0.5 * t905 + 0.5 * t906 + 0.5 * t907 + 0.5 * t908 + 0.5 * t909
-        + 0.5 * t1020 - 0.5 * t1021;
-    let t1132 = dq1 * t1 * t641;
-    let t1133 = 0.5 * t913 + 0.5 * t914 + 0.5 * t915 + 0.5 * t916 + 0.5 * t930;
-    let t1134 = 0.5 * t917 + 0.5 * t918 + 0.5 * t919 + 0.5 * t958;
-    let t1135 = 0.5 * t920 + 0.5 * t923 + 0.5 * t924 + 0.5 * t988;
-    let t1136 = 0.5 * t925 + 0.5 * t926 + 0.5 * t927 + 0.5 * t1022;
-    let t1137 = 0.5 * t935 + 0.5 * t939 + 0.5 * t961 + 0.5 * t963;
-    let t1138 = 0.5 * t943 + 0.5 * t947 + 0.5 * t990 + 0.5 * t991;
-    let t1139 = 0.5 * t951 + 0.5 * t955 + 0.5 * t1024 + 0.5 * t1025;
-    let t1140 = 0.5 * t969 + 0.5 * t975 + 0.5 * t995 + 0.5 * t1000;
-    let t1141 = 0.5 * t979 + 0.5 * t985 + 0.5 * t1029 + 0.5 * t1033;
-    let t1142 = 0.5 * t1013 + 0.5 * t1019 + 0.5 * t1039 + 0.5 * t1045;
-    let t1143 = 0.5 * t853 + 0.5 * t854 + 0.5 * t855 - 0.5 * t856 - 0.5 * t857
-        - 0.5 * t910 - 0.5 * t911 + 0.5 * t912;
-    let t1144 = 0.5 * t863 + 0.5 * t864 + 0.5 * t865 + 0.5 * t866 + 0.5 * t867
-        - 0.5 * t928 + 0.5 * t929;
-    let t1145 = 0.5 * t871 + 0.5 * t872 + 0.5 * t874 - 0.5 * t875 - 0.5 * t956
-        + 0.5 * t957;
-    let t1146 = 0.5 * t885 + 0.5 * t886 + 0.5 * t887 + 0.5 * t888 + 0.5 * t889
-        - 0.5 * t986 + 0.5 * t987;
-    let t1147 = 0.5 * t905 + 0.5 * t906 + 0.5 * t907 + 0.5 * t908 + 0.5 * t909
-        - 0.5 * t1020 + 0.5 * t1021;
-    let t1148 = 0.5 * t1052 + 0.5 * t1053;
-    let t1149 = 0.5 * t1054 + 0.5 * t1055 - t1056 + t1057;
-    let t1150 = t663 + 0.5 * t674 + 0.5 * t1058 + 0.5 * t1059 - t1060 - t1061 - t1062;
-    let t1151 = 0.5 * t721 + t1004 - t1005 + 0.5 * t1063 + t1064 + t1065 + t1066 + t1067;
-    let t1152 = 0.5 * t762 - t754 - t777 - t949 + 0.5 * t1068 + 0.5 * t1069 + t1070
-        + t1071 + 0.5 * t1072;
-    let t1153 = 0.5 * t1073 - 0.5 * t450 + 0.5 * t1074 + 0.5 * t1081 + 0.5 * t1082;
-    let t1154 = 0.5 * t1075 - 0.5 * t482 + 0.5 * t1076 + 0.5 * t1093;
-    let t1155 = 0.5 * t1077 - 0.5 * t519 + 0.5 * t1078 + 0.5 * t1101;
-    let t1156 = 0.5 * t1079 - 0.5 * t563 + 0.5 * t1080 + 0.5 * t1108;
-    let t1157 = 0.5 * t1083 + 0.5 * t1084 + 0.5 * t1085 - 0.5 * t1086 + 0.5 * t1094
-        + 0.5 * t1095;
-    let t1158 = 0.5 * t1087 + 0.5 * t1088 + 0.5 * t1089 + 0.5 * t1102 + 0.5 * t1103;
-    let t1159 = 0.5 * t1090 + 0.5 * t1091 + 0.5 * t1092 + 0.5 * t1109 + 0.5 * t1110;
-    let t1160 = 0.5 * t1096 + 0.5 * t1097 + 0.5 * t1104 + 0.5 * t1105;
-    let t1161 = 0.5 * t1099 + 0.5 * t1100 + 0.5 * t1111 + 0.5 * t1112;
-    let t1162 = 0.5 * t1106 + 0.5 * t1107 + 0.5 * t1113 + 0.5 * t1114;
-    let t1163 = 0.5 * t856 - 0.5 * t853 - 0.5 * t854 - 0.5 * t855 + 0.5 * t857
-        + 0.5 * t910 + 0.5 * t911 - 0.5 * t912;
-    let t1164 = 0.5 * t913 + 0.5 * t914 + 0.5 * t915 + 0.5 * t916 - 0.5 * t930;
-    let t1165 = 0.5 * t917 + 0.5 * t918 + 0.5 * t919 - 0.5 * t958;
-    let t1166 = 0.5 * t920 + 0.5 * t923 + 0.5 * t924 - 0.5 * t988;
-    let t1167 = 0.5 * t925 + 0.5 * t926 + 0.5 * t927 - 0.5 * t1022;
-    let t1168 = 0.5 * t450 + 0.5 * t1073 + 0.5 * t1074 - 0.5 * t1081 - 0.5 * t1082;
-    let t1169 = 0.5 * t482 + 0.5 * t1075 + 0.5 * t1076 - 0.5 * t1093;
-    let t1170 = 0.5 * t519 + 0.5 * t1077 + 0.5 * t1078 - 0.5 * t1101;
-    let t1171 = 0.5 * t563 + 0.5 * t1079 + 0.5 * t1080 - 0.5 * t1108;
-    let t1172 = 0.5 * t642 + 0.5 * t644 - t645 - t659;
-    let t1173 = t122 + 0.5 * t672 - t673 + t695 - t696;
-    let t1174 = 0.5 * t699 + 0.5 * t716 + 0.5 * t717 - t750 - t751;
-    let t1175 = 0.5 * t760 + 0.5 * t792 + t849 + t850 + t851 + 0.5 * t852;
-    let t1176 = 0.5 * t608 - 0.5 * t469 + 0.5 * t936 + 0.5 * t937 - 0.5 * t938
-        + 0.5 * t962;
-    let t1177 = 0.5 * t614 - 0.5 * t506 + 0.5 * t944 + 0.5 * t945 + 0.5 * t946;
-    let t1178 = 0.5 * t622 - 0.5 * t553 + 0.5 * t952 + 0.5 * t953 + 0.5 * t954;
-    let t1179 = 0.5 * t970 - 0.5 * t749 + 0.5 * t971 + 0.5 * t973 - 0.5 * t974
-        + 0.5 * t997 + 0.5 * t998 + 0.5 * t999;
-    let t1180 = t839 + 0.5 * t840 - 0.5 * t899 + 0.5 * t981 + 0.5 * t983 + 0.5 * t984
-        + 0.5 * t1031 + 0.5 * t1032;
-    let t1181 = 0.5 * t1016 + 0.5 * t1017 + 0.5 * t1018 + 0.5 * t1042 + 0.5 * t1043
-        - 0.5 * t1044;
-    let t1182 = 0.5 * t928 - 0.5 * t863 - 0.5 * t864 - 0.5 * t865 - 0.5 * t866
-        - 0.5 * t867 - 0.5 * t929;
-    let t1183 = 0.5 * t930 - 0.5 * t913 - 0.5 * t914 - 0.5 * t915 - 0.5 * t916;
-    let t1184 = 0.5 * t935 + 0.5 * t939 - 0.5 * t961 - 0.5 * t963;
-    let t1185 = 0.5 * t943 + 0.5 * t947 - 0.5 * t990 - 0.5 * t991;
-    let t1186 = 0.5 * t951 + 0.5 * t955 - 0.5 * t1024 - 0.5 * t1025;
-    let t1187 = 0.5 * t1081 - 0.5 * t450 - 0.5 * t1073 - 0.5 * t1074 + 0.5 * t1082;
-    let t1188 = 0.5 * t1083 + 0.5 * t1084 + 0.5 * t1085 - 0.5 * t1086 - 0.5 * t1094
-        - 0.5 * t1095;
-    let t1189 = 0.5 * t1087 + 0.5 * t1088 + 0.5 * t1089 - 0.5 * t1102 - 0.5 * t1103;
-    let t1190 = 0.5 * t1090 + 0.5 * t1091 + 0.5 * t1092 - 0.5 * t1109 - 0.5 * t1110;
-    let t1191 = 0.5 * t469 - 0.5 * t608 + 0.5 * t936 + 0.5 * t937 - 0.5 * t938
-        - 0.5 * t962;
-    let t1192 = 0.5 * t506 - 0.5 * t614 + 0.5 * t944 + 0.5 * t945 + 0.5 * t946;
-    let t1193 = 0.5 * t553 - 0.5 * t622 + 0.5 * t952 + 0.5 * t953 + 0.5 * t954;
-    let t1194 = t663 + 0.5 * t674 + 0.5 * t677 - t1062;
-    let t1195 = 0.5 * t721 + t1004 - t1005 + t1066 + t1067;
-    let t1196 = 0.5 * t762 - t754 - t777 + 0.5 * t821 - t949 + 0.5 * t1072;
-    let t1197 = 0.5 * t498 - 0.5 * t526 + 0.5 * t1115 + 0.5 * t1116;
-    let t1198 = 0.5 * t541 - 0.5 * t574 + 0.5 * t1117 + 0.5 * t1118;
-    let t1199 = 0.5 * t807 + t808 + 0.5 * t1119 + 0.5 * t1120 + 0.5 * t1121;
-    let t1200 = 0.5 * t875 - 0.5 * t871 - 0.5 * t872 - 0.5 * t874 + 0.5 * t956
-        - 0.5 * t957;
-    let t1201 = 0.5 * t958 - 0.5 * t917 - 0.5 * t918 - 0.5 * t919;
-    let t1202 = 0.5 * t961 - 0.5 * t935 - 0.5 * t939 + 0.5 * t963;
-    let t1203 = 0.5 * t969 + 0.5 * t975 - 0.5 * t995 - 0.5 * t1000;
-    let t1204 = 0.5 * t979 + 0.5 * t985 - 0.5 * t1029 - 0.5 * t1033;
-    let t1205 = 0.5 * t1093 - 0.5 * t482 - 0.5 * t1075 - 0.5 * t1076;
-    let t1206 = 0.5 * t1086 - 0.5 * t1083 - 0.5 * t1084 - 0.5 * t1085 + 0.5 * t1094
-        + 0.5 * t1095;
-    let t1207 = 0.5 * t1096 + 0.5 * t1097 - 0.5 * t1104 - 0.5 * t1105;
-    let t1208 = 0.5 * t1099 + 0.5 * t1100 - 0.5 * t1111 - 0.5 * t1112;
-    let t1209 = 0.5 * t608 - 0.5 * t469 - 0.5 * t936 - 0.5 * t937 + 0.5 * t938
-        + 0.5 * t962;
-    let t1210 = 0.5 * t970 - 0.5 * t749 + 0.5 * t971 + 0.5 * t973 - 0.5 * t974
-        - 0.5 * t997 - 0.5 * t998 - 0.5 * t999;
-    let t1211 = 0.5 * t840 + 0.5 * t899 + 0.5 * t981 + 0.5 * t983 + 0.5 * t984
-        - 0.5 * t1031 - 0.5 * t1032;
-    let t1212 = 0.5 * t526 - 0.5 * t498 + 0.5 * t1115 + 0.5 * t1116;
-    let t1213 = 0.5 * t574 - 0.5 * t541 + 0.5 * t1117 + 0.5 * t1118;
-    let t1214 = 0.5 * t697 + 0.5 * t699;
-    let t1215 = 0.5 * t760 + 0.5 * t852;
-    let t1216 = 0.5 * t567 - 0.5 * t536 + 0.5 * t787 + 0.5 * t894;
-    let t1217 = 0.5 * t986 - 0.5 * t885 - 0.5 * t886 - 0.5 * t887 - 0.5 * t888
-        - 0.5 * t889 - 0.5 * t987;
-    let t1218 = 0.5 * t988 - 0.5 * t920 - 0.5 * t923 - 0.5 * t924;
-    let t1219 = 0.5 * t990 - 0.5 * t943 - 0.5 * t947 + 0.5 * t991;
-    let t1220 = 0.5 * t995 - 0.5 * t969 - 0.5 * t975 + 0.5 * t1000;
-    let t1221 = 0.5 * t1013 + 0.5 * t1019 - 0.5 * t1039 - 0.5 * t1045;
-    let t1222 = 0.5 * t1101 - 0.5 * t519 - 0.5 * t1077 - 0.5 * t1078;
-    let t1223 = 0.5 * t1102 - 0.5 * t1087 - 0.5 * t1088 - 0.5 * t1089 + 0.5 * t1103;
-    let t1224 = 0.5 * t1104 - 0.5 * t1096 - 0.5 * t1097 + 0.5 * t1105;
-    let t1225 = 0.5 * t1106 + 0.5 * t1107 - 0.5 * t1113 - 0.5 * t1114;
-    let t1226 = 0.5 * t614 - 0.5 * t506 - 0.5 * t944 - 0.5 * t945 - 0.5 * t946;
-    let t1227 = 0.5 * t749 - 0.5 * t970 - 0.5 * t971 - 0.5 * t973 + 0.5 * t974
-        + 0.5 * t997 + 0.5 * t998 + 0.5 * t999;
-    let t1228 = 0.5 * t1016 + 0.5 * t1017 + 0.5 * t1018 - 0.5 * t1042 - 0.5 * t1043
-        + 0.5 * t1044;
-    let t1229 = 0.5 * t498 - 0.5 * t526 - 0.5 * t1115 - 0.5 * t1116;
-    let t1230 = 0.5 * t807 + 0.5 * t1119 - 0.5 * t1120 - 0.5 * t1121;
-    let t1231 = 0.5 * t536 - 0.5 * t567 + 0.5 * t787 + 0.5 * t894;
-    let t1232 = 0.5 * t762 - t754 + 0.5 * t770;
-    let t1233 = 0.5 * t1020 - 0.5 * t905 - 0.5 * t906 - 0.5 * t907 - 0.5 * t908
-        - 0.5 * t909 - 0.5 * t1021;
-    let t1234 = 0.5 * t1022 - 0.5 * t925 - 0.5 * t926 - 0.5 * t927;
-    let t1235 = 0.5 * t1024 - 0.5 * t951 - 0.5 * t955 + 0.5 * t1025;
-    let t1236 = 0.5 * t1029 - 0.5 * t979 - 0.5 * t985 + 0.5 * t1033;
-    let t1237 = 0.5 * t1039 - 0.5 * t1013 - 0.5 * t1019 + 0.5 * t1045;
-    let t1238 = 0.5 * t1108 - 0.5 * t563 - 0.5 * t1079 - 0.5 * t1080;
-    let t1239 = 0.5 * t1109 - 0.5 * t1090 - 0.5 * t1091 - 0.5 * t1092 + 0.5 * t1110;
-    let t1240 = 0.5 * t1111 - 0.5 * t1099 - 0.5 * t1100 + 0.5 * t1112;
-    let t1241 = 0.5 * t1113 - 0.5 * t1106 - 0.5 * t1107 + 0.5 * t1114;
-    let t1242 = 0.5 * t622 - 0.5 * t553 - 0.5 * t952 - 0.5 * t953 - 0.5 * t954;
-    let t1243 = 0.5 * t1031 - 0.5 * t840 - 0.5 * t899 - 0.5 * t981 - 0.5 * t983
-        - 0.5 * t984 + 0.5 * t1032;
-    let t1244 = 0.5 * t1042 - 0.5 * t1016 - 0.5 * t1017 - 0.5 * t1018 + 0.5 * t1043
-        - 0.5 * t1044;
-    let t1245 = 0.5 * t541 - 0.5 * t574 - 0.5 * t1117 - 0.5 * t1118;
-    let t1246 = 0.5 * t1120 - 0.5 * t807 - 0.5 * t1119 + 0.5 * t1121;
-    let t1247 = 0.5 * t567 - 0.5 * t536 - 0.5 * t787 - 0.5 * t894;
-    let t1248 = p.i1zz + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz
-        + p.m1 * (p.c1y * p.c1y + p.c1x * p.c1x) + t17 + p.m2 * (t14 + p.c2z * p.c2z)
-        + t226 + t246 + t1 * t365 + 2.0 * t369 + 2.0 * t371 + 2.0 * t372 + t373 + t374
-        + t375 + t376;
-    let t1249 = 1.0 / t1248;
-    let t1250 = (t3 * t408 + t7 * t426 + t6 * t427 + t0 * t428 + t1 * t429) * t1249;
-    let t1251 = (t5 * t432 + t1 * t436 + t0 * t437) * t1249;
-    let t1252 = (t1 * t453 + t0 * t462) * t1249;
-    let t1253 = (t1 * t483 + t0 * t492) * t1249;
-    let t1254 = (t1 * t520 + t0 * t533) * t1249;
-    let t1255 = (t1 * t564 + t0 * t581) * t1249;
-    let t1256 = p.i2zz + p.i3yy + p.i4zz + p.i5yy + p.i6zz + p.i7yy + p.m2 * (t13 + t14)
-        + p.m3 * (t16 + t105 + t106) + 2.0 * t522 + 2.0 * t523 + t3 * t589 + t7 * t591
-        + 2.0 * t4 * t592 + 2.0 * t5 * t593 + t595 + 2.0 * t597
-        + p.m7 * (t41 + t44 + t101 + t102 + t103 + t104 + t162)
-        + p.m5 * (t28 + t63 + t64 + t101 + t103 + t104)
-        + p.m6 * (t34 + t35 + t101 + t102 + t103 + t104)
-        + p.m4 * (t24 + t25 + t103 + t104) - t1248 * t1250 * t1250;
-    let t1257 = 1.0 / t1256;
-    let t1258 = t1257 * (t3 * t407 + t598 - t1248 * t1250 * t1251);
-    let t1259 = t1257 * (t7 * t601 + t602 + t3 * t604 - t1248 * t1250 * t1252);
-    let t1260 = t1257 * (t3 * t611 + t612 - t1248 * t1250 * t1253);
-    let t1261 = t1257 * (t613 + t3 * t621 - t1248 * t1250 * t1254);
-    let t1262 = t1257 * (t3 * t632 + t633 - t1248 * t1250 * t1255);
-    let t1263 = p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz + t17 + t226 + t246
-        + 2.0 * t369 + 2.0 * t371 + 2.0 * t372 + t373 + t374 + t375 + t376
-        - t1248 * t1251 * t1251 - t1256 * t1258 * t1258;
-    let t1264 = 1.0 / t1263;
-    let t1265 = t1264
-        * (t127 + t457 + t460 + t461 - t1248 * t1251 * t1252 - t1256 * t1258 * t1259);
-    let t1266 = t1264
-        * (t330 + t367 + t488 + t490 + t491 - t1248 * t1251 * t1253
-            - t1256 * t1258 * t1260);
-    let t1267 = t1264
-        * (t529 + t530 + t532 - t1248 * t1251 * t1254 - t1256 * t1258 * t1261);
-    let t1268 = t1264
-        * (t576 + t577 + t578 + t580 - t1248 * t1251 * t1255 - t1256 * t1258 * t1262);
-    let t1269 = p.i4zz + p.i5yy + p.i6zz + p.i7yy + p.m4 * (t24 + t25) + t281
-        + 2.0 * t522 + 2.0 * t523 + t595 + 2.0 * t597
-        + p.m7 * (t41 + t44 + t101 + t102 + t162) + p.m5 * (t28 + t63 + t64 + t101)
-        + p.m6 * (t34 + t35 + t101 + t102) - t1248 * t1252 * t1252
-        - t1256 * t1259 * t1259 - t1263 * t1265 * t1265;
-    let t1270 = 1.0 / t1269;
-    let t1271 = t1270
-        * (t7 * t379 + t6 * t386 - t1248 * t1252 * t1253 - t1256 * t1259 * t1260
-            - t1263 * t1265 * t1266);
-    let t1272 = t1270
-        * (t257 + t258 + t634 + t635 - t1248 * t1252 * t1254 - t1256 * t1259 * t1261
-            - t1263 * t1265 * t1267);
-    let t1273 = t1270
-        * (t636 + t637 + p.o5x * p.m7 * t9 * t54 - t1248 * t1252 * t1255
-            - t1256 * t1259 * t1262 - t1263 * t1265 * t1268);
-    let t1274 = p.i5zz + p.i6yy + p.i7zz + t29 + t115 + t132 + t155
-        - t1248 * t1253 * t1253 - t1256 * t1260 * t1260 - t1263 * t1266 * t1266
-        - t1269 * t1271 * t1271;
-    let t1275 = 1.0 / t1274;
-    let t1276 = t1275
-        * (t214 + t385 - t1248 * t1253 * t1254 - t1256 * t1260 * t1261
-            - t1263 * t1266 * t1267 - t1269 * t1271 * t1272);
-    let t1277 = t1275
-        * (t550 + t638 - t1248 * t1253 * t1255 - t1256 * t1260 * t1262
-            - t1263 * t1266 * t1268 - t1269 * t1271 * t1273);
-    let t1278 = p.i6zz + p.i7yy + t36 + t182 + t524 - t1248 * t1254 * t1254
-        - t1256 * t1261 * t1261 - t1263 * t1267 * t1267 - t1269 * t1272 * t1272
-        - t1274 * t1276 * t1276;
-    let t1279 = 1.0 / t1278;
-    let t1280 = t1279
-        * (t173 + t175 - t1248 * t1254 * t1255 - t1256 * t1261 * t1262
-            - t1263 * t1267 * t1268 - t1269 * t1272 * t1273 - t1274 * t1276 * t1277);
-    let t1281 = 1.0
-        / (p.i7zz + t42 - t1248 * t1255 * t1255 - t1256 * t1262 * t1262
-            - t1263 * t1268 * t1268 - t1269 * t1273 * t1273 - t1274 * t1277 * t1277
-            - t1278 * t1280 * t1280);
-    let t1282 = -t1250;
-    let t1283 = -t1251 - t1258 * t1282;
-    let t1284 = -t1258;
-    let t1285 = -t1252 - t1259 * t1282 - t1265 * t1283;
-    let t1286 = -t1259 - t1265 * t1284;
-    let t1287 = -t1265;
-    let t1288 = -t1253 - t1260 * t1282 - t1266 * t1283 - t1271 * t1285;
-    let t1289 = -t1260 - t1266 * t1284 - t1271 * t1286;
-    let t1290 = -t1266 - t1271 * t1287;
-    let t1291 = -t1271;
-    let t1292 = -t1254 - t1261 * t1282 - t1267 * t1283 - t1272 * t1285 - t1276 * t1288;
-    let t1293 = -t1261 - t1267 * t1284 - t1272 * t1286 - t1276 * t1289;
-    let t1294 = -t1267 - t1272 * t1287 - t1276 * t1290;
-    let t1295 = -t1272 - t1276 * t1291;
-    let t1296 = -t1276;
-    let t1297 = -t1255 - t1262 * t1282 - t1268 * t1283 - t1273 * t1285 - t1277 * t1288
-        - t1280 * t1292;
-    let t1298 = -t1262 - t1268 * t1284 - t1273 * t1286 - t1277 * t1289 - t1280 * t1293;
-    let t1299 = -t1268 - t1273 * t1287 - t1277 * t1290 - t1280 * t1294;
-    let t1300 = -t1273 - t1277 * t1291 - t1280 * t1295;
-    let t1301 = -t1277 - t1280 * t1296;
-    let t1302 = -t1280;
-    let t1303 = t1257 * t1282 + t1264 * t1283 * t1284 + t1270 * t1285 * t1286
-        + t1275 * t1288 * t1289 + t1279 * t1292 * t1293 + t1281 * t1297 * t1298;
-    let t1304 = t1264 * t1283 + t1270 * t1285 * t1287 + t1275 * t1288 * t1290
-        + t1279 * t1292 * t1294 + t1281 * t1297 * t1299;
-    let t1305 = t1270 * t1285 + t1275 * t1288 * t1291 + t1279 * t1292 * t1295
-        + t1281 * t1297 * t1300;
-    let t1306 = t1275 * t1288 + t1279 * t1292 * t1296 + t1281 * t1297 * t1301;
-    let t1307 = t1279 * t1292 + t1281 * t1297 * t1302;
-    let t1308 = t1281 * t1297;
-    let t1309 = t1264 * t1284 + t1270 * t1286 * t1287 + t1275 * t1289 * t1290
-        + t1279 * t1293 * t1294 + t1281 * t1298 * t1299;
-    let t1310 = t1270 * t1286 + t1275 * t1289 * t1291 + t1279 * t1293 * t1295
-        + t1281 * t1298 * t1300;
-    let t1311 = t1275 * t1289 + t1279 * t1293 * t1296 + t1281 * t1298 * t1301;
-    let t1312 = t1279 * t1293 + t1281 * t1298 * t1302;
-    let t1313 = t1281 * t1298;
-    let t1314 = t1270 * t1287 + t1275 * t1290 * t1291 + t1279 * t1294 * t1295
-        + t1281 * t1299 * t1300;
-    let t1315 = t1275 * t1290 + t1279 * t1294 * t1296 + t1281 * t1299 * t1301;
-    let t1316 = t1279 * t1294 + t1281 * t1299 * t1302;
-    let t1317 = t1281 * t1299;
-    let t1318 = t1275 * t1291 + t1279 * t1295 * t1296 + t1281 * t1300 * t1301;
-    let t1319 = t1279 * t1295 + t1281 * t1300 * t1302;
-    let t1320 = t1281 * t1300;
-    let t1321 = t1279 * t1296 + t1281 * t1301 * t1302;
-    let t1322 = t1281 * t1301;
-    let t1323 = t1281 * t1302;
-    let t1324 = dq2 * t1122 + 0.5 * dq3 * t1 * t641 + dq4 * t1123 + dq5 * t1124
-        + dq6 * t1125 + dq7 * t1126;
-    let t1325 = dq1 * (-0.5 * t639 - 0.5 * t640) + dq3 * t1143 + dq4 * t1144
-        + dq5 * t1145 + dq6 * t1146 + dq7 * t1147 - t1250 * t1324;
-    let t1326 = dq2 * t1163 - 0.5 * t1132 + dq4 * t1164 + dq5 * t1165 + dq6 * t1166
-        + dq7 * t1167 - t1251 * t1324 - t1258 * t1325;
-    let t1327 = dq1 * (t645 - 0.5 * t642 - 0.5 * t644 - 0.5 * t658 + t659) + dq2 * t1182
-        + dq3 * t1183 + dq5 * t1184 + dq6 * t1185 + dq7 * t1186 - t1252 * t1324
-        - t1259 * t1325 - t1265 * t1326;
-    let t1328 = dq1 * (t673 - t122 - 0.5 * t672 - 0.5 * t693 - t695 + t696) + dq2 * t1200
-        + dq3 * t1201 + dq4 * t1202 + dq6 * t1203 + dq7 * t1204 - t1253 * t1324
-        - t1260 * t1325 - t1266 * t1326 - t1271 * t1327;
-    let t1329 = dq1 * (t750 - 0.5 * t699 - 0.5 * t716 - 0.5 * t717 - 0.5 * t748 + t751)
-        + dq2 * t1217 + dq3 * t1218 + dq4 * t1219 + dq5 * t1220 + dq7 * t1221
-        - t1254 * t1324 - t1261 * t1325 - t1267 * t1326 - t1272 * t1327 - t1276 * t1328;
-    let t1330 = t1281
-        * (dq1
-            * (-0.5 * t760 - 0.5 * t792 - 0.5 * t848 - t849 - t850 - t851 - 0.5 * t852)
-            + dq2 * t1233 + dq3 * t1234 + dq4 * t1235 + dq5 * t1236 + dq6 * t1237
-            - t1255 * t1324 - t1262 * t1325 - t1268 * t1326 - t1273 * t1327
-            - t1277 * t1328 - t1280 * t1329);
-    let t1331 = t1279 * t1329 - t1280 * t1330;
-    let t1332 = t1275 * t1328 - t1276 * t1331 - t1277 * t1330;
-    let t1333 = t1270 * t1327 - t1271 * t1332 - t1272 * t1331 - t1273 * t1330;
-    let t1334 = t1264 * t1326 - t1265 * t1333 - t1266 * t1332 - t1267 * t1331
-        - t1268 * t1330;
-    let t1335 = t1257 * t1325 - t1258 * t1334 - t1259 * t1333 - t1260 * t1332
-        - t1261 * t1331 - t1262 * t1330;
-    let t1336 = dq1 * t1122
-        + dq2
-            * (t3 * (t0 * t392 - t1 * t407)
-                + t7 * (t9 * (t0 * t415 - t1 * t2 * t412) - t1 * t2 * t421 + t0 * t425)
-                + t6 * (t0 * t274 - t1 * t2 * t358) - t1 * t428 + t0 * t429)
-        + dq3 * t1127 + dq4 * t1128 + dq5 * t1129 + dq6 * t1130 + dq7 * t1131;
-    let t1337 = dq3 * t1148 + dq4 * t1149 + dq5 * t1150 + dq6 * t1151 + dq7 * t1152
-        - t1250 * t1336;
-    let t1338 = dq1 * t1163 + dq2 * (-0.5 * t1052 - 0.5 * t1053) + dq4 * t1168
-        + dq5 * t1169 + dq6 * t1170 + dq7 * t1171 - t1251 * t1336 - t1258 * t1337;
-    let t1339 = dq1 * t1182 + dq2 * (t1056 - 0.5 * t1054 - 0.5 * t1055 - t1057)
-        + dq3 * t1187 + dq5 * t1188 + dq6 * t1189 + dq7 * t1190 - t1252 * t1336
-        - t1259 * t1337 - t1265 * t1338;
-    let t1340 = dq1 * t1200
-        + dq2 * (t1060 - t663 - 0.5 * t674 - 0.5 * t1058 - 0.5 * t1059 + t1061 + t1062)
-        + dq3 * t1205 + dq4 * t1206 + dq6 * t1207 + dq7 * t1208 - t1253 * t1336
-        - t1260 * t1337 - t1266 * t1338 - t1271 * t1339;
-    let t1341 = dq1 * t1217
-        + dq2
-            * (t1005 - 0.5 * t721 - t1004 - 0.5 * t1063 - t1064 - t1065 - t1066 - t1067)
-        + dq3 * t1222 + dq4 * t1223 + dq5 * t1224 + dq7 * t1225 - t1254 * t1336
-        - t1261 * t1337 - t1267 * t1338 - t1272 * t1339 - t1276 * t1340;
-    let t1342 = t1281
-        * (dq1 * t1233
-            + dq2
-                * (t754 - 0.5 * t762 + t777 + t949 - 0.5 * t1068 - 0.5 * t1069 - t1070
-                    - t1071 - 0.5 * t1072) + dq3 * t1238 + dq4 * t1239 + dq5 * t1240
-            + dq6 * t1241 - t1255 * t1336 - t1262 * t1337 - t1268 * t1338 - t1273 * t1339
-            - t1277 * t1340 - t1280 * t1341);
-    let t1343 = t1279 * t1341 - t1280 * t1342;
-    let t1344 = t1275 * t1340 - t1276 * t1343 - t1277 * t1342;
-    let t1345 = t1270 * t1339 - t1271 * t1344 - t1272 * t1343 - t1273 * t1342;
-    let t1346 = t1264 * t1338 - t1265 * t1345 - t1266 * t1344 - t1267 * t1343
-        - t1268 * t1342;
-    let t1347 = t1257 * t1337 - t1258 * t1346 - t1259 * t1345 - t1260 * t1344
-        - t1261 * t1343 - t1262 * t1342;
-    let t1348 = 0.5 * t1132 + dq2 * t1127
-        + dq3 * (t1 * t5 * (t2 * t430 - t3 * t334) + t1 * (t2 * t435 - t3 * t344))
-        + dq4 * t1133 + dq5 * t1134 + dq6 * t1135 + dq7 * t1136;
-    let t1349 = dq1 * t1143 + dq2 * t1148 + dq3 * (t2 * t407 - t363) + dq4 * t1153
-        + dq5 * t1154 + dq6 * t1155 + dq7 * t1156 - t1250 * t1348;
-    let t1350 = dq4 * t1172 + dq5 * t1173 + dq6 * t1174 + dq7 * t1175 - t1251 * t1348
-        - t1258 * t1349;
-    let t1351 = dq1 * t1183 + dq2 * t1187 + dq3 * (t645 - 0.5 * t642 - 0.5 * t644 + t659)
-        + dq5 * t1191 + dq6 * t1192 + dq7 * t1193 - t1252 * t1348 - t1259 * t1349
-        - t1265 * t1350;
-    let t1352 = dq1 * t1201 + dq2 * t1205
-        + dq3 * (t673 - t122 - 0.5 * t672 - t695 + t696) + dq4 * t1209 + dq6 * t1210
-        + dq7 * t1211 - t1253 * t1348 - t1260 * t1349 - t1266 * t1350 - t1271 * t1351;
-    let t1353 = dq1 * t1218 + dq2 * t1222
-        + dq3 * (t750 - 0.5 * t699 - 0.5 * t716 - 0.5 * t717 + t751) + dq4 * t1226
-        + dq5 * t1227 + dq7 * t1228 - t1254 * t1348 - t1261 * t1349 - t1267 * t1350
-        - t1272 * t1351 - t1276 * t1352;
-    let t1354 = t1281
-        * (dq1 * t1234 + dq2 * t1238
-            + dq3 * (-0.5 * t760 - 0.5 * t792 - t849 - t850 - t851 - 0.5 * t852)
-            + dq4 * t1242 + dq5 * t1243 + dq6 * t1244 - t1255 * t1348 - t1262 * t1349
-            - t1268 * t1350 - t1273 * t1351 - t1277 * t1352 - t1280 * t1353);
-    let t1355 = t1279 * t1353 - t1280 * t1354;
-    let t1356 = t1275 * t1352 - t1276 * t1355 - t1277 * t1354;
-    let t1357 = t1270 * t1351 - t1271 * t1356 - t1272 * t1355 - t1273 * t1354;
-    let t1358 = t1264 * t1350 - t1265 * t1357 - t1266 * t1356 - t1267 * t1355
-        - t1268 * t1354;
-    let t1359 = t1257 * t1349 - t1258 * t1358 - t1259 * t1357 - t1260 * t1356
-        - t1261 * t1355 - t1262 * t1354;
-    let t1360 = dq1 * t1123 + dq2 * t1128 + dq3 * t1133
-        + dq4
-            * (t1
-                * (t7 * (t2 * t858 + t3 * t931) + t3 * t932 + t2 * (t127 - t360 + t859))
-                + t0 * t933) + dq5 * t1137 + dq6 * t1138 + dq7 * t1139;
-    let t1361 = dq1 * t1144 + dq2 * t1149 + dq3 * t1153
-        + dq4 * (t7 * (t3 * t648 + t2 * t931) + t2 * t932 + t3 * (t112 - t461 + t650))
-        + dq5 * t1157 + dq6 * t1158 + dq7 * t1159 - t1250 * t1360;
-    let t1362 = dq1 * t1164 + dq2 * t1168 + dq3 * t1172 + dq4 * t933 + dq5 * t1176
-        + dq6 * t1177 + dq7 * t1178 - t1251 * t1360 - t1258 * t1361;
-    let t1363 = dq5 * t1194 + dq6 * t1195 + dq7 * t1196 - t1252 * t1360 - t1259 * t1361
-        - t1265 * t1362;
-    let t1364 = dq1 * t1202 + dq2 * t1206 + dq3 * t1209
-        + dq4 * (t1062 - t663 - 0.5 * t674 - 0.5 * t677) + dq6 * t1212 + dq7 * t1213
-        - t1253 * t1360 - t1260 * t1361 - t1266 * t1362 - t1271 * t1363;
-    let t1365 = dq1 * t1219 + dq2 * t1223 + dq3 * t1226
-        + dq4 * (t1005 - 0.5 * t721 - t1004 - t1066 - t1067) + dq5 * t1229 + dq7 * t1230
-        - t1254 * t1360 - t1261 * t1361 - t1267 * t1362 - t1272 * t1363 - t1276 * t1364;
-    let t1366 = t1281
-        * (dq1 * t1235 + dq2 * t1239 + dq3 * t1242
-            + dq4 * (t754 - 0.5 * t762 + t777 - 0.5 * t821 + t949 - 0.5 * t1072)
-            + dq5 * t1245 + dq6 * t1246 - t1255 * t1360 - t1262 * t1361 - t1268 * t1362
-            - t1273 * t1363 - t1277 * t1364 - t1280 * t1365);
-    let t1367 = t1279 * t1365 - t1280 * t1366;
-    let t1368 = t1275 * t1364 - t1276 * t1367 - t1277 * t1366;
-    let t1369 = t1270 * t1363 - t1271 * t1368 - t1272 * t1367 - t1273 * t1366;
-    let t1370 = t1264 * t1362 - t1265 * t1369 - t1266 * t1368 - t1267 * t1367
-        - t1268 * t1366;
-    let t1371 = t1257 * t1361 - t1258 * t1370 - t1259 * t1369 - t1260 * t1368
-        - t1261 * t1367 - t1262 * t1366;
-    let t1372 = dq1 * t1124 + dq2 * t1129 + dq3 * t1134 + dq4 * t1137
-        + dq5
-            * (t1
-                * (t2
-                    * (t434 + t9 * (t4 * t681 - p.o3y * t7 * t67 - p.o5x * t5 * t7 * t77)
-                        + t4 * (t683 - t682) + t5 * t964 - t7 * t470) + t3 * t965)
-                + t0 * t967) + dq6 * t1140 + dq7 * t1141;
-    let t1373 = dq1 * t1145 + dq2 * t1150 + dq3 * t1154 + dq4 * t1157
-        + dq5
-            * (t3
-                * (t869 + t9 * (t4 * t667 - p.o3y * t7 * t77 - p.o5x * t5 * t7 * t67)
-                    + t4 * t966 + t5 * (p.o5x * t6 * t60 - t7 * t609) - t7 * t420)
-                + t2 * t965) + dq6 * t1160 + dq7 * t1161 - t1250 * t1372;
-    let t1374 = dq1 * t1165 + dq2 * t1169 + dq3 * t1173 + dq4 * t1176 + dq5 * t967
-        + dq6 * t1179 + dq7 * t1180 - t1251 * t1372 - t1258 * t1373;
-    let t1375 = dq1 * t1184 + dq2 * t1188 + dq3 * t1191 + dq4 * t1194
-        + dq5 * (t6 * t379 - t7 * t386) + dq6 * t1197 + dq7 * t1198 - t1252 * t1372
-        - t1259 * t1373 - t1265 * t1374;
-    let t1376 = dq6 * t1214 + dq7 * t1215 - t1253 * t1372 - t1260 * t1373 - t1266 * t1374
-        - t1271 * t1375;
-    let t1377 = dq1 * t1220 + dq2 * t1224 + dq3 * t1227 + dq4 * t1229
-        + dq5 * (-0.5 * t697 - 0.5 * t699) + dq7 * t1231 - t1254 * t1372 - t1261 * t1373
-        - t1267 * t1374 - t1272 * t1375 - t1276 * t1376;
-    let t1378 = t1281
-        * (dq1 * t1236 + dq2 * t1240 + dq3 * t1243 + dq4 * t1245
-            + dq5 * (-0.5 * t760 - 0.5 * t852) + dq6 * t1247 - t1255 * t1372
-            - t1262 * t1373 - t1268 * t1374 - t1273 * t1375 - t1277 * t1376
-            - t1280 * t1377);
-    let t1379 = t1279 * t1377 - t1280 * t1378;
-    let t1380 = t1275 * t1376 - t1276 * t1379 - t1277 * t1378;
-    let t1381 = t1270 * t1375 - t1271 * t1380 - t1272 * t1379 - t1273 * t1378;
-    let t1382 = t1264 * t1374 - t1265 * t1381 - t1266 * t1380 - t1267 * t1379
-        - t1268 * t1378;
-    let t1383 = t1257 * t1373 - t1258 * t1382 - t1259 * t1381 - t1260 * t1380
-        - t1261 * t1379 - t1262 * t1378;
-    let t1384 = dq1 * t1125 + dq2 * t1130 + dq3 * t1135 + dq4 * t1138 + dq5 * t1140
-        + dq6
-            * (t1
-                * (t2
-                    * (t4 * (t720 + t7 * (t940 - t941 + t1001)) + t5 * t1002
-                        + t7 * (t353 - t305)) + t3 * t1003) + t0 * t1008) + dq7 * t1142;
-    let t1385 = dq1 * t1146 + dq2 * t1151 + dq3 * t1155 + dq4 * t1158 + dq5 * t1160
-        + dq6
-            * (t2 * t1003
-                + t3 * (t4 * t1007 + t5 * (t8 * t616 - t9 * t618) + t7 * (t304 - t354)))
-        + dq7 * t1162 - t1250 * t1384;
-    let t1386 = dq1 * t1166 + dq2 * t1170 + dq3 * t1174 + dq4 * t1177 + dq5 * t1179
-        + dq6 * t1008 + dq7 * t1181 - t1251 * t1384 - t1258 * t1385;
-    let t1387 = dq1 * t1185 + dq2 * t1189 + dq3 * t1192 + dq4 * t1195 + dq5 * t1197
-        + dq6 * (t217 + t723 - t724 + t6 * t1006) + dq7 * t1199 - t1252 * t1384
-        - t1259 * t1385 - t1265 * t1386;
-    let t1388 = dq1 * t1203 + dq2 * t1207 + dq3 * t1210 + dq4 * t1212 + dq5 * t1214
-        + dq6 * t879 + dq7 * t1216 - t1253 * t1384 - t1260 * t1385 - t1266 * t1386
-        - t1271 * t1387;
-    let t1389 = dq7 * t1232 - t1254 * t1384 - t1261 * t1385 - t1267 * t1386
-        - t1272 * t1387 - t1276 * t1388;
-    let t1390 = t1281
-        * (dq1 * t1237 + dq2 * t1241 + dq3 * t1244 + dq4 * t1246 + dq5 * t1247
-            + dq6 * (t754 - 0.5 * t762 - 0.5 * t770) - t1255 * t1384 - t1262 * t1385
-            - t1268 * t1386 - t1273 * t1387 - t1277 * t1388 - t1280 * t1389);
-    let t1391 = t1279 * t1389 - t1280 * t1390;
-    let t1392 = t1275 * t1388 - t1276 * t1391 - t1277 * t1390;
-    let t1393 = t1270 * t1387 - t1271 * t1392 - t1272 * t1391 - t1273 * t1390;
-    let t1394 = t1264 * t1386 - t1265 * t1393 - t1266 * t1392 - t1267 * t1391
-        - t1268 * t1390;
-    let t1395 = t1257 * t1385 - t1258 * t1394 - t1259 * t1393 - t1260 * t1392
-        - t1261 * t1391 - t1262 * t1390;
-    let t1396 = dq1 * t1126 + dq2 * t1131 + dq3 * t1136 + dq4 * t1139 + dq5 * t1141
-        + dq6 * t1142
-        + dq7
-            * (t1
-                * (t2
-                    * (p.o3y * p.m7 * t6 * t54
-                        + t4 * (t6 * t1046 + t7 * (t10 * t544 - t11 * t543)) + t5 * t1047
-                        + p.o3y * p.m7 * t7 * t8 * t554) + t3 * t1048) + t0 * t1051);
-    let t1397 = dq1 * t1147 + dq2 * t1152 + dq3 * t1156 + dq4 * t1159 + dq5 * t1161
-        + dq6 * t1162
-        + dq7
-            * (t3
-                * (p.o3y * p.m7 * t6 * t72 + t4 * t1050
-                    + t5
-                        * (t825 + p.o5x * p.m7 * t6 * t54
-                            + t8 * (t851 + p.o7x * p.m7 * t54))
-                    + p.o3y * p.m7 * t7 * t8 * t133) + t2 * t1048) - t1250 * t1396;
-    let t1398 = dq1 * t1167 + dq2 * t1171 + dq3 * t1175 + dq4 * t1178 + dq5 * t1180
-        + dq6 * t1181 + dq7 * t1051 - t1251 * t1396 - t1258 * t1397;
-    let t1399 = dq1 * t1186 + dq2 * t1190 + dq3 * t1193 + dq4 * t1196 + dq5 * t1198
-        + dq6 * t1199 + dq7 * (t7 * t1046 + t6 * t1049 + p.o5x * p.m7 * t9 * t133)
-        - t1252 * t1396 - t1259 * t1397 - t1265 * t1398;
-    let t1400 = dq1 * t1204 + dq2 * t1208 + dq3 * t1211 + dq4 * t1213 + dq5 * t1215
-        + dq6 * t1216 + dq7 * (t779 + p.o7x * p.m7 * t8 * t72) - t1253 * t1396
-        - t1260 * t1397 - t1266 * t1398 - t1271 * t1399;
-    let t1401 = dq1 * t1221 + dq2 * t1225 + dq3 * t1228 + dq4 * t1230 + dq5 * t1231
-        + dq6 * t1232 + dq7 * t767 - t1254 * t1396 - t1261 * t1397 - t1267 * t1398
-        - t1272 * t1399 - t1276 * t1400;
-    let t1402 = t1281
-        * (-t1255 * t1396 - t1262 * t1397 - t1268 * t1398 - t1273 * t1399 - t1277 * t1400
-            - t1280 * t1401);
-    let t1403 = t1279 * t1401 - t1280 * t1402;
-    let t1404 = t1275 * t1400 - t1276 * t1403 - t1277 * t1402;
-    let t1405 = t1270 * t1399 - t1271 * t1404 - t1272 * t1403 - t1273 * t1402;
-    let t1406 = t1264 * t1398 - t1265 * t1405 - t1266 * t1404 - t1267 * t1403
-        - t1268 * t1402;
-    let t1407 = t1257 * t1397 - t1258 * t1406 - t1259 * t1405 - t1260 * t1404
-        - t1261 * t1403 - t1262 * t1402;
+    let t0 = q1.sin();
+    let t1 = q2.cos();
+    let t2 = q2.sin();
+    let t3 = q3.cos();
+    let t4 = q3.sin();
+    let t5 = q4.cos();
+    let t6 = q4.sin();
+    let t7 = q5.cos();
+    let t8 = q5.sin();
+    let t9 = q6.cos();
+    let t10 = q6.sin();
+    let t11 = q7.cos();
+    let t12 = q7.sin();
+    let t13 = q1.cos();
+    let t14 = -t0;
+    let t15 = t0;
+    let t16 = t1 * t13;
+    let t17 = -t2 * t13;
+    let t18 = t1 * t15;
+    let t19 = -t2 * t15;
+    let t20 = -t2;
+    let t21 = -t1;
+    let t22 = t3 * t16 + t4 * t14;
+    let t23 = t3 * t14 - t4 * t16;
+    let t24 = -t17;
+    let t25 = p.o3y * t17;
+    let t26 = t3 * t18 + t4 * t13;
+    let t27 = t3 * t13 - t4 * t18;
+    let t28 = -t19;
+    let t29 = p.o3y * t19;
+    let t30 = t3 * t20;
+    let t31 = -t4 * t20;
+    let t32 = -t21;
+    let t33 = p.o1z + p.o3y * t21;
+    let t34 = t5 * t22 + t6 * t24;
+    let t35 = t5 * t24 - t6 * t22;
+    let t36 = -t23;
+    let t37 = t25 + p.o4x * t22;
+    let t38 = t5 * t26 + t6 * t28;
+    let t39 = t5 * t28 - t6 * t26;
+    let t40 = -t27;
+    let t41 = t29 + p.o4x * t26;
+    let t42 = t5 * t30 + t6 * t32;
+    let t43 = t5 * t32 - t6 * t30;
+    let t44 = -t31;
+    let t45 = t33 + p.o4x * t30;
+    let t46 = t7 * t34 - t8 * t36;
+    let t47 = -t8 * t34 - t7 * t36;
+    let t48 = t37 + p.o5x * t34 + p.o5y * t35;
+    let t49 = t7 * t38 - t8 * t40;
+    let t50 = -t8 * t38 - t7 * t40;
+    let t51 = t41 + p.o5x * t38 + p.o5y * t39;
+    let t52 = t7 * t42 - t8 * t44;
+    let t53 = -t8 * t42 - t7 * t44;
+    let t54 = t45 + p.o5x * t42 + p.o5y * t43;
+    let t55 = t9 * t46 + t10 * t35;
+    let t56 = t9 * t35 - t10 * t46;
+    let t57 = -t47;
+    let t58 = t9 * t49 + t10 * t39;
+    let t59 = t9 * t39 - t10 * t49;
+    let t60 = -t50;
+    let t61 = t9 * t52 + t10 * t43;
+    let t62 = t9 * t43 - t10 * t52;
+    let t63 = -t53;
+    let t64 = t11 * t55 + t12 * t57;
+    let t65 = t11 * t57 - t12 * t55;
+    let t66 = -t56;
+    let t67 = t48 + p.o7x * t55;
+    let t68 = t11 * t58 + t12 * t60;
+    let t69 = t11 * t60 - t12 * t58;
+    let t70 = -t59;
+    let t71 = t51 + p.o7x * t58;
+    let t72 = t11 * t61 + t12 * t63;
+    let t73 = t11 * t63 - t12 * t61;
+    let t74 = -t62;
+    let t75 = t54 + p.o7x * t61;
+    let t76 = p.c1x * t13 + p.c1y * t14;
+    let t77 = p.c1x * t15 + p.c1y * t13;
+    let t78 = p.o1z + p.c1z;
+    let t79 = -p.o1z * t13;
+    let t80 = p.o1z * t14;
+    let t81 = dq2 * t14;
+    let t82 = dq2 * t13;
+    let t83 = dq2 * t79;
+    let t84 = dq2 * t80;
+    let t85 = -dq1 * t13;
+    let t86 = dq1 * t14;
+    let t87 = t13 * t81 - t14 * t82;
+    let t88 = -dq1 * t80;
+    let t89 = dq1 * t79;
+    let t90 = t80 * t81 - t79 * t82 + t13 * t83 - t14 * t84;
+    let t91 = p.c2x * t16 + p.c2y * t17 + p.c2z * t14;
+    let t92 = p.c2x * t18 + p.c2y * t19 + p.c2z * t13;
+    let t93 = p.o1z + p.c2x * t20 + p.c2y * t21;
+    let t94 = p.i2xx * t16 + p.i2xy * t17 + p.i2xz * t14;
+    let t95 = p.i2xy * t16 + p.i2yy * t17 + p.i2yz * t14;
+    let t96 = p.i2xz * t16 + p.i2yz * t17 + p.i2zz * t14;
+    let t97 = p.i2xx * t18 + p.i2xy * t19 + p.i2xz * t13;
+    let t98 = p.i2xy * t18 + p.i2yy * t19 + p.i2yz * t13;
+    let t99 = t16 * t94 + t17 * t95 + t14 * t96;
+    let t100 = t18 * t94 + t19 * t95 + t13 * t96;
+    let t101 = t20 * t94 + t21 * t95;
+    let t102 = t18 * t97 + t19 * t98
+        + t13 * (p.i2xz * t18 + p.i2yz * t19 + p.i2zz * t13);
+    let t103 = t20 * t97 + t21 * t98;
+    let t104 = t20 * (p.i2xx * t20 + p.i2xy * t21) + t21 * (p.i2xy * t20 + p.i2yy * t21);
+    let t105 = p.m2 * t91;
+    let t106 = p.m2 * t92;
+    let t107 = p.m2 * t93;
+    let t108 = p.m2 * (t91 * t91 + t92 * t92 + t93 * t93);
+    let t109 = t99 - t91 * t105 + t108;
+    let t110 = t100 - t92 * t105;
+    let t111 = t101 - t93 * t105;
+    let t112 = t102 + t108 - t92 * t106;
+    let t113 = t103 - t93 * t106;
+    let t114 = t104 + t108 - t93 * t107;
+    let t115 = t83 + t82 * t93 - dq1 * t92;
+    let t116 = t84 + dq1 * t91 - t81 * t93;
+    let t117 = t81 * t92 - t82 * t91;
+    let t118 = t82 * t101;
+    let t119 = dq1 * t100;
+    let t120 = t81 * t103;
+    let t121 = p.m2 * t115;
+    let t122 = p.m2 * t116;
+    let t123 = p.m2 * t117;
+    let t124 = p.m2 * (t91 * t115 + t92 * t116 + t93 * t117);
+    let t125 = t29 * t32 - t28 * t33;
+    let t126 = t24 * t33 - t25 * t32;
+    let t127 = t25 * t28 - t24 * t29;
+    let t128 = t81 + dq3 * t24;
+    let t129 = t82 + dq3 * t28;
+    let t130 = dq1 + dq3 * t32;
+    let t131 = t83 + dq3 * t125;
+    let t132 = t84 + dq3 * t126;
+    let t133 = dq3 * t127;
+    let t134 = t32 * t129 - t28 * t130;
+    let t135 = t24 * t130 - t32 * t128;
+    let t136 = t28 * t128 - t24 * t129;
+    let t137 = t127 * t129 - t126 * t130 + t32 * t132 - t28 * t133;
+    let t138 = t125 * t130 - t127 * t128 + t24 * t133 - t32 * t131;
+    let t139 = t126 * t128 - t125 * t129 + t28 * t131 - t24 * t132;
+    let t140 = t25 + p.c3x * t22 + p.c3y * t23 + p.c3z * t24;
+    let t141 = t29 + p.c3x * t26 + p.c3y * t27 + p.c3z * t28;
+    let t142 = t33 + p.c3x * t30 + p.c3y * t31 + p.c3z * t32;
+    let t143 = p.i3xx * t22 + p.i3xy * t23 + p.i3xz * t24;
+    let t144 = p.i3xy * t22 + p.i3yy * t23 + p.i3yz * t24;
+    let t145 = p.i3xz * t22 + p.i3yz * t23 + p.i3zz * t24;
+    let t146 = p.i3xx * t26 + p.i3xy * t27 + p.i3xz * t28;
+    let t147 = p.i3xy * t26 + p.i3yy * t27 + p.i3yz * t28;
+    let t148 = p.i3xz * t26 + p.i3yz * t27 + p.i3zz * t28;
+    let t149 = t22 * t143 + t23 * t144 + t24 * t145;
+    let t150 = t26 * t143 + t27 * t144 + t28 * t145;
+    let t151 = t30 * t143 + t31 * t144 + t32 * t145;
+    let t152 = t26 * t146 + t27 * t147 + t28 * t148;
+    let t153 = t30 * t146 + t31 * t147 + t32 * t148;
+    let t154 = t30 * (p.i3xx * t30 + p.i3xy * t31 + p.i3xz * t32)
+        + t31 * (p.i3xy * t30 + p.i3yy * t31 + p.i3yz * t32)
+        + t32 * (p.i3xz * t30 + p.i3yz * t31 + p.i3zz * t32);
+    let t155 = p.m3 * t140;
+    let t156 = p.m3 * t141;
+    let t157 = p.m3 * t142;
+    let t158 = p.m3 * (t140 * t140 + t141 * t141 + t142 * t142);
+    let t159 = t149 - t140 * t155 + t158;
+    let t160 = t150 - t141 * t155;
+    let t161 = t151 - t142 * t155;
+    let t162 = t152 + t158 - t141 * t156;
+    let t163 = t153 - t142 * t156;
+    let t164 = t154 + t158 - t142 * t157;
+    let t165 = t131 + t129 * t142 - t130 * t141;
+    let t166 = t132 + t130 * t140 - t128 * t142;
+    let t167 = t133 + t128 * t141 - t129 * t140;
+    let t168 = t129 * t151;
+    let t169 = t130 * t150;
+    let t170 = t128 * t153;
+    let t171 = p.m3 * t165;
+    let t172 = p.m3 * t166;
+    let t173 = p.m3 * t167;
+    let t174 = p.m3 * (t140 * t165 + t141 * t166 + t142 * t167);
+    let t175 = t41 * t44 - t40 * t45;
+    let t176 = t36 * t45 - t37 * t44;
+    let t177 = t37 * t40 - t36 * t41;
+    let t178 = t128 + dq4 * t36;
+    let t179 = t129 + dq4 * t40;
+    let t180 = t130 + dq4 * t44;
+    let t181 = t131 + dq4 * t175;
+    let t182 = t132 + dq4 * t176;
+    let t183 = t133 + dq4 * t177;
+    let t184 = t44 * t179 - t40 * t180;
+    let t185 = t36 * t180 - t44 * t178;
+    let t186 = t40 * t178 - t36 * t179;
+    let t187 = t177 * t179 - t176 * t180 + t44 * t182 - t40 * t183;
+    let t188 = t175 * t180 - t177 * t178 + t36 * t183 - t44 * t181;
+    let t189 = t176 * t178 - t175 * t179 + t40 * t181 - t36 * t182;
+    let t190 = t37 + p.c4x * t34 + p.c4y * t35 + p.c4z * t36;
+    let t191 = t41 + p.c4x * t38 + p.c4y * t39 + p.c4z * t40;
+    let t192 = t45 + p.c4x * t42 + p.c4y * t43 + p.c4z * t44;
+    let t193 = p.i4xx * t34 + p.i4xy * t35 + p.i4xz * t36;
+    let t194 = p.i4xy * t34 + p.i4yy * t35 + p.i4yz * t36;
+    let t195 = p.i4xz * t34 + p.i4yz * t35 + p.i4zz * t36;
+    let t196 = p.i4xx * t38 + p.i4xy * t39 + p.i4xz * t40;
+    let t197 = p.i4xy * t38 + p.i4yy * t39 + p.i4yz * t40;
+    let t198 = p.i4xz * t38 + p.i4yz * t39 + p.i4zz * t40;
+    let t199 = t34 * t193 + t35 * t194 + t36 * t195;
+    let t200 = t38 * t193 + t39 * t194 + t40 * t195;
+    let t201 = t42 * t193 + t43 * t194 + t44 * t195;
+    let t202 = t38 * t196 + t39 * t197 + t40 * t198;
+    let t203 = t42 * t196 + t43 * t197 + t44 * t198;
+    let t204 = t42 * (p.i4xx * t42 + p.i4xy * t43 + p.i4xz * t44)
+        + t43 * (p.i4xy * t42 + p.i4yy * t43 + p.i4yz * t44)
+        + t44 * (p.i4xz * t42 + p.i4yz * t43 + p.i4zz * t44);
+    let t205 = p.m4 * t190;
+    let t206 = p.m4 * t191;
+    let t207 = p.m4 * t192;
+    let t208 = p.m4 * (t190 * t190 + t191 * t191 + t192 * t192);
+    let t209 = t199 - t190 * t205 + t208;
+    let t210 = t200 - t191 * t205;
+    let t211 = t201 - t192 * t205;
+    let t212 = t202 + t208 - t191 * t206;
+    let t213 = t203 - t192 * t206;
+    let t214 = t204 + t208 - t192 * t207;
+    let t215 = t181 + t179 * t192 - t180 * t191;
+    let t216 = t182 + t180 * t190 - t178 * t192;
+    let t217 = t183 + t178 * t191 - t179 * t190;
+    let t218 = t179 * t201;
+    let t219 = t180 * t200;
+    let t220 = t178 * t203;
+    let t221 = p.m4 * t215;
+    let t222 = p.m4 * t216;
+    let t223 = p.m4 * t217;
+    let t224 = p.m4 * (t190 * t215 + t191 * t216 + t192 * t217);
+    let t225 = t43 * t51 - t39 * t54;
+    let t226 = t35 * t54 - t43 * t48;
+    let t227 = t39 * t48 - t35 * t51;
+    let t228 = t178 + dq5 * t35;
+    let t229 = t179 + dq5 * t39;
+    let t230 = t180 + dq5 * t43;
+    let t231 = t181 + dq5 * t225;
+    let t232 = t182 + dq5 * t226;
+    let t233 = t183 + dq5 * t227;
+    let t234 = t43 * t229 - t39 * t230;
+    let t235 = t35 * t230 - t43 * t228;
+    let t236 = t39 * t228 - t35 * t229;
+    let t237 = t227 * t229 - t226 * t230 + t43 * t232 - t39 * t233;
+    let t238 = t225 * t230 - t227 * t228 + t35 * t233 - t43 * t231;
+    let t239 = t226 * t228 - t225 * t229 + t39 * t231 - t35 * t232;
+    let t240 = t48 + p.c5x * t46 + p.c5y * t47 + p.c5z * t35;
+    let t241 = t51 + p.c5x * t49 + p.c5y * t50 + p.c5z * t39;
+    let t242 = t54 + p.c5x * t52 + p.c5y * t53 + p.c5z * t43;
+    let t243 = p.i5xx * t46 + p.i5xy * t47 + p.i5xz * t35;
+    let t244 = p.i5xy * t46 + p.i5yy * t47 + p.i5yz * t35;
+    let t245 = p.i5xz * t46 + p.i5yz * t47 + p.i5zz * t35;
+    let t246 = p.i5xx * t49 + p.i5xy * t50 + p.i5xz * t39;
+    let t247 = p.i5xy * t49 + p.i5yy * t50 + p.i5yz * t39;
+    let t248 = p.i5xz * t49 + p.i5yz * t50 + p.i5zz * t39;
+    let t249 = t46 * t243 + t47 * t244 + t35 * t245;
+    let t250 = t49 * t243 + t50 * t244 + t39 * t245;
+    let t251 = t52 * t243 + t53 * t244 + t43 * t245;
+    let t252 = t49 * t246 + t50 * t247 + t39 * t248;
+    let t253 = t52 * t246 + t53 * t247 + t43 * t248;
+    let t254 = t52 * (p.i5xx * t52 + p.i5xy * t53 + p.i5xz * t43)
+        + t53 * (p.i5xy * t52 + p.i5yy * t53 + p.i5yz * t43)
+        + t43 * (p.i5xz * t52 + p.i5yz * t53 + p.i5zz * t43);
+    let t255 = p.m5 * t240;
+    let t256 = p.m5 * t241;
+    let t257 = p.m5 * t242;
+    let t258 = p.m5 * (t240 * t240 + t241 * t241 + t242 * t242);
+    let t259 = t249 - t240 * t255 + t258;
+    let t260 = t250 - t241 * t255;
+    let t261 = t251 - t242 * t255;
+    let t262 = t252 + t258 - t241 * t256;
+    let t263 = t253 - t242 * t256;
+    let t264 = t254 + t258 - t242 * t257;
+    let t265 = t231 + t229 * t242 - t230 * t241;
+    let t266 = t232 + t230 * t240 - t228 * t242;
+    let t267 = t233 + t228 * t241 - t229 * t240;
+    let t268 = t229 * t251;
+    let t269 = t230 * t250;
+    let t270 = t228 * t253;
+    let t271 = p.m5 * t265;
+    let t272 = p.m5 * t266;
+    let t273 = p.m5 * t267;
+    let t274 = p.m5 * (t240 * t265 + t241 * t266 + t242 * t267);
+    let t275 = t51 * t63 - t54 * t60;
+    let t276 = t54 * t57 - t48 * t63;
+    let t277 = t48 * t60 - t51 * t57;
+    let t278 = t228 + dq6 * t57;
+    let t279 = t229 + dq6 * t60;
+    let t280 = t230 + dq6 * t63;
+    let t281 = t231 + dq6 * t275;
+    let t282 = t232 + dq6 * t276;
+    let t283 = t233 + dq6 * t277;
+    let t284 = t63 * t279 - t60 * t280;
+    let t285 = t57 * t280 - t63 * t278;
+    let t286 = t60 * t278 - t57 * t279;
+    let t287 = t277 * t279 - t276 * t280 + t63 * t282 - t60 * t283;
+    let t288 = t275 * t280 - t277 * t278 + t57 * t283 - t63 * t281;
+    let t289 = t276 * t278 - t275 * t279 + t60 * t281 - t57 * t282;
+    let t290 = t48 + p.c6x * t55 + p.c6y * t56 + p.c6z * t57;
+    let t291 = t51 + p.c6x * t58 + p.c6y * t59 + p.c6z * t60;
+    let t292 = t54 + p.c6x * t61 + p.c6y * t62 + p.c6z * t63;
+    let t293 = p.i6xx * t55 + p.i6xy * t56 + p.i6xz * t57;
+    let t294 = p.i6xy * t55 + p.i6yy * t56 + p.i6yz * t57;
+    let t295 = p.i6xz * t55 + p.i6yz * t56 + p.i6zz * t57;
+    let t296 = p.i6xx * t58 + p.i6xy * t59 + p.i6xz * t60;
+    let t297 = p.i6xy * t58 + p.i6yy * t59 + p.i6yz * t60;
+    let t298 = p.i6xz * t58 + p.i6yz * t59 + p.i6zz * t60;
+    let t299 = t55 * t293 + t56 * t294 + t57 * t295;
+    let t300 = t58 * t293 + t59 * t294 + t60 * t295;
+    let t301 = t61 * t293 + t62 * t294 + t63 * t295;
+    let t302 = t58 * t296 + t59 * t297 + t60 * t298;
+    let t303 = t61 * t296 + t62 * t297 + t63 * t298;
+    let t304 = t61 * (p.i6xx * t61 + p.i6xy * t62 + p.i6xz * t63)
+        + t62 * (p.i6xy * t61 + p.i6yy * t62 + p.i6yz * t63)
+        + t63 * (p.i6xz * t61 + p.i6yz * t62 + p.i6zz * t63);
+    let t305 = p.m6 * t290;
+    let t306 = p.m6 * t291;
+    let t307 = p.m6 * t292;
+    let t308 = p.m6 * (t290 * t290 + t291 * t291 + t292 * t292);
+    let t309 = t299 - t290 * t305 + t308;
+    let t310 = t300 - t291 * t305;
+    let t311 = t301 - t292 * t305;
+    let t312 = t302 + t308 - t291 * t306;
+    let t313 = t303 - t292 * t306;
+    let t314 = t304 + t308 - t292 * t307;
+    let t315 = t281 + t279 * t292 - t280 * t291;
+    let t316 = t282 + t280 * t290 - t278 * t292;
+    let t317 = t283 + t278 * t291 - t279 * t290;
+    let t318 = t279 * t301;
+    let t319 = t280 * t300;
+    let t320 = t278 * t303;
+    let t321 = p.m6 * t315;
+    let t322 = p.m6 * t316;
+    let t323 = p.m6 * t317;
+    let t324 = p.m6 * (t290 * t315 + t291 * t316 + t292 * t317);
+    let t325 = t71 * t74 - t70 * t75;
+    let t326 = t66 * t75 - t67 * t74;
+    let t327 = t67 * t70 - t66 * t71;
+    let t328 = t278 + dq7 * t66;
+    let t329 = t279 + dq7 * t70;
+    let t330 = t280 + dq7 * t74;
+    let t331 = t281 + dq7 * t325;
+    let t332 = t282 + dq7 * t326;
+    let t333 = t283 + dq7 * t327;
+    let t334 = t74 * t329 - t70 * t330;
+    let t335 = t66 * t330 - t74 * t328;
+    let t336 = t70 * t328 - t66 * t329;
+    let t337 = t327 * t329 - t326 * t330 + t74 * t332 - t70 * t333;
+    let t338 = t325 * t330 - t327 * t328 + t66 * t333 - t74 * t331;
+    let t339 = t326 * t328 - t325 * t329 + t70 * t331 - t66 * t332;
+    let t340 = t67 + p.c7x * t64 + p.c7y * t65 + p.c7z * t66;
+    let t341 = t71 + p.c7x * t68 + p.c7y * t69 + p.c7z * t70;
+    let t342 = t75 + p.c7x * t72 + p.c7y * t73 + p.c7z * t74;
+    let t343 = p.i7xx * t64 + p.i7xy * t65 + p.i7xz * t66;
+    let t344 = p.i7xy * t64 + p.i7yy * t65 + p.i7yz * t66;
+    let t345 = p.i7xz * t64 + p.i7yz * t65 + p.i7zz * t66;
+    let t346 = p.i7xx * t68 + p.i7xy * t69 + p.i7xz * t70;
+    let t347 = p.i7xy * t68 + p.i7yy * t69 + p.i7yz * t70;
+    let t348 = p.i7xz * t68 + p.i7yz * t69 + p.i7zz * t70;
+    let t349 = t64 * t343 + t65 * t344 + t66 * t345;
+    let t350 = t68 * t343 + t69 * t344 + t70 * t345;
+    let t351 = t72 * t343 + t73 * t344 + t74 * t345;
+    let t352 = t68 * t346 + t69 * t347 + t70 * t348;
+    let t353 = t72 * t346 + t73 * t347 + t74 * t348;
+    let t354 = t72 * (p.i7xx * t72 + p.i7xy * t73 + p.i7xz * t74)
+        + t73 * (p.i7xy * t72 + p.i7yy * t73 + p.i7yz * t74)
+        + t74 * (p.i7xz * t72 + p.i7yz * t73 + p.i7zz * t74);
+    let t355 = p.m7 * t340;
+    let t356 = p.m7 * t341;
+    let t357 = p.m7 * t342;
+    let t358 = p.m7 * (t340 * t340 + t341 * t341 + t342 * t342);
+    let t359 = t349 - t340 * t355 + t358;
+    let t360 = t350 - t341 * t355;
+    let t361 = t351 - t342 * t355;
+    let t362 = t352 + t358 - t341 * t356;
+    let t363 = t353 - t342 * t356;
+    let t364 = t354 + t358 - t342 * t357;
+    let t365 = t331 + t329 * t342 - t330 * t341;
+    let t366 = t332 + t330 * t340 - t328 * t342;
+    let t367 = t333 + t328 * t341 - t329 * t340;
+    let t368 = t329 * t351;
+    let t369 = t330 * t350;
+    let t370 = t328 * t353;
+    let t371 = p.m7 * t365;
+    let t372 = p.m7 * t366;
+    let t373 = p.m7 * t367;
+    let t374 = p.m7 * (t340 * t365 + t341 * t366 + t342 * t367);
+    let t375 = 2.0 * t368 - 2.0 * t369 + 2.0 * t374 - 2.0 * t340 * t371;
+    let t376 = t330 * t349 - t328 * t351 + t329 * t353 - t330 * t352 - t341 * t371
+        - t340 * t372;
+    let t377 = t328 * t350 - t329 * t349 + t329 * t354 - t330 * t353 - t342 * t371
+        - t340 * t373;
+    let t378 = 2.0 * t369 - 2.0 * t370 + 2.0 * t374 - 2.0 * t341 * t372;
+    let t379 = t328 * t352 - t329 * t350 + t330 * t351 - t328 * t354 - t342 * t372
+        - t341 * t373;
+    let t380 = 2.0 * t370 - 2.0 * t368 + 2.0 * t374 - 2.0 * t342 * t373;
+    let t381 = t328 * t359 + t329 * t360 + t330 * t361 + t333 * t356 - t332 * t357;
+    let t382 = t328 * t360 + t329 * t362 + t330 * t363 + t331 * t357 - t333 * t355;
+    let t383 = t328 * t361 + t329 * t363 + t330 * t364 + t332 * t355 - t331 * t356;
+    let t384 = p.m7 * t331 - t330 * t356 + t329 * t357;
+    let t385 = p.m7 * t332 - t328 * t357 + t330 * t355;
+    let t386 = p.m7 * t333 - t329 * t355 + t328 * t356;
+    let t387 = t66 * t359 + t70 * t360 + t74 * t361 + t327 * t356 - t326 * t357;
+    let t388 = t66 * t360 + t70 * t362 + t74 * t363 + t325 * t357 - t327 * t355;
+    let t389 = t66 * t361 + t70 * t363 + t74 * t364 + t326 * t355 - t325 * t356;
+    let t390 = p.m7 * t325 - t74 * t356 + t70 * t357;
+    let t391 = p.m7 * t326 - t66 * t357 + t74 * t355;
+    let t392 = p.m7 * t327 - t70 * t355 + t66 * t356;
+    let t393 = t66 * t375;
+    let t394 = t70 * t376;
+    let t395 = t74 * t377;
+    let t396 = t66 * t376;
+    let t397 = t70 * t378;
+    let t398 = t74 * t379;
+    let t399 = t66 * t377;
+    let t400 = t70 * t379;
+    let t401 = t74 * t380;
+    let t402 = t327 * t372;
+    let t403 = t326 * t373;
+    let t404 = t325 * t373;
+    let t405 = t327 * t371;
+    let t406 = t326 * t371;
+    let t407 = t325 * t372;
+    let t408 = t74 * t372;
+    let t409 = t70 * t373;
+    let t410 = t66 * t373;
+    let t411 = t74 * t371;
+    let t412 = t70 * t371;
+    let t413 = t66 * t372;
+    let t414 = t70 * t383;
+    let t415 = t74 * t382;
+    let t416 = t74 * t381;
+    let t417 = t66 * t383;
+    let t418 = t66 * t382;
+    let t419 = t70 * t381;
+    let t420 = t326 * t386;
+    let t421 = t327 * t385;
+    let t422 = t327 * t384;
+    let t423 = t325 * t386;
+    let t424 = t325 * t385;
+    let t425 = t326 * t384;
+    let t426 = t70 * t386;
+    let t427 = t74 * t385;
+    let t428 = t74 * t384;
+    let t429 = t66 * t386;
+    let t430 = t66 * t385;
+    let t431 = t70 * t384;
+    let t432 = t334 * t359 + t335 * t360 + t336 * t361 + t339 * t356 - t338 * t357
+        + 0.5 * t393 + 0.5 * t394 + 0.5 * t395 + 0.5 * t402 - 0.5 * t403 + 0.5 * t414
+        - 0.5 * t415 + 0.5 * t420 - 0.5 * t421;
+    let t433 = t334 * t360 + t335 * t362 + t336 * t363 + t337 * t357 - t339 * t355
+        + 0.5 * t396 + 0.5 * t397 + 0.5 * t398 + 0.5 * t404 - 0.5 * t405 + 0.5 * t416
+        - 0.5 * t417 + 0.5 * t422 - 0.5 * t423;
+    let t434 = t334 * t361 + t335 * t363 + t336 * t364 + t338 * t355 - t337 * t356
+        + 0.5 * t399 + 0.5 * t400 + 0.5 * t401 + 0.5 * t406 - 0.5 * t407 + 0.5 * t418
+        - 0.5 * t419 + 0.5 * t424 - 0.5 * t425;
+    let t435 = p.m7 * t337 - t336 * t356 + t335 * t357 - 0.5 * t408 + 0.5 * t409
+        + 0.5 * t426 - 0.5 * t427;
+    let t436 = p.m7 * t338 - t334 * t357 + t336 * t355 - 0.5 * t410 + 0.5 * t411
+        + 0.5 * t428 - 0.5 * t429;
+    let t437 = p.m7 * t339 - t335 * t355 + t334 * t356 - 0.5 * t412 + 0.5 * t413
+        + 0.5 * t430 - 0.5 * t431;
+    let t438 = 0.5 * t393 + 0.5 * t394 + 0.5 * t395 + 0.5 * t402 - 0.5 * t403
+        - 0.5 * t414 + 0.5 * t415 - 0.5 * t420 + 0.5 * t421;
+    let t439 = 0.5 * t396 + 0.5 * t397 + 0.5 * t398 + 0.5 * t404 - 0.5 * t405
+        - 0.5 * t416 + 0.5 * t417 - 0.5 * t422 + 0.5 * t423;
+    let t440 = 0.5 * t399 + 0.5 * t400 + 0.5 * t401 + 0.5 * t406 - 0.5 * t407
+        - 0.5 * t418 + 0.5 * t419 - 0.5 * t424 + 0.5 * t425;
+    let t441 = 0.5 * t409 - 0.5 * t408 - 0.5 * t426 + 0.5 * t427;
+    let t442 = 0.5 * t411 - 0.5 * t410 - 0.5 * t428 + 0.5 * t429;
+    let t443 = 0.5 * t413 - 0.5 * t412 - 0.5 * t430 + 0.5 * t431;
+    let t444 = p.m6 + p.m7;
+    let t445 = t305 + t355;
+    let t446 = t306 + t356;
+    let t447 = t307 + t357;
+    let t448 = t309 + t359;
+    let t449 = t310 + t360;
+    let t450 = t311 + t361;
+    let t451 = t312 + t362;
+    let t452 = t313 + t363;
+    let t453 = t314 + t364;
+    let t454 = t321 + t371;
+    let t455 = t322 + t372;
+    let t456 = t323 + t373;
+    let t457 = (2.0 * t318 - 2.0 * t319 + 2.0 * t324 - 2.0 * t290 * t321) + t375;
+    let t458 = (t280 * t299 - t278 * t301 + t279 * t303 - t280 * t302 - t291 * t321
+        - t290 * t322) + t376;
+    let t459 = (t278 * t300 - t279 * t299 + t279 * t304 - t280 * t303 - t292 * t321
+        - t290 * t323) + t377;
+    let t460 = (2.0 * t319 - 2.0 * t320 + 2.0 * t324 - 2.0 * t291 * t322) + t378;
+    let t461 = (t278 * t302 - t279 * t300 + t280 * t301 - t278 * t304 - t292 * t322
+        - t291 * t323) + t379;
+    let t462 = (2.0 * t320 - 2.0 * t318 + 2.0 * t324 - 2.0 * t292 * t323) + t380;
+    let t463 = (t278 * t309 + t279 * t310 + t280 * t311 + t283 * t306 - t282 * t307)
+        + t381;
+    let t464 = (t278 * t310 + t279 * t312 + t280 * t313 + t281 * t307 - t283 * t305)
+        + t382;
+    let t465 = (t278 * t311 + t279 * t313 + t280 * t314 + t282 * t305 - t281 * t306)
+        + t383;
+    let t466 = (p.m6 * t281 - t280 * t306 + t279 * t307) + t384;
+    let t467 = (p.m6 * t282 - t278 * t307 + t280 * t305) + t385;
+    let t468 = (p.m6 * t283 - t279 * t305 + t278 * t306) + t386;
+    let t469 = t57 * t448 + t60 * t449 + t63 * t450 + t277 * t446 - t276 * t447;
+    let t470 = t57 * t449 + t60 * t451 + t63 * t452 + t275 * t447 - t277 * t445;
+    let t471 = t57 * t450 + t60 * t452 + t63 * t453 + t276 * t445 - t275 * t446;
+    let t472 = t275 * t444 - t63 * t446 + t60 * t447;
+    let t473 = t276 * t444 - t57 * t447 + t63 * t445;
+    let t474 = t277 * t444 - t60 * t445 + t57 * t446;
+    let t475 = t57 * t457;
+    let t476 = t60 * t458;
+    let t477 = t63 * t459;
+    let t478 = t57 * t458;
+    let t479 = t60 * t460;
+    let t480 = t63 * t461;
+    let t481 = t57 * t459;
+    let t482 = t60 * t461;
+    let t483 = t63 * t462;
+    let t484 = t277 * t455;
+    let t485 = t276 * t456;
+    let t486 = t275 * t456;
+    let t487 = t277 * t454;
+    let t488 = t276 * t454;
+    let t489 = t275 * t455;
+    let t490 = t63 * t455;
+    let t491 = t60 * t456;
+    let t492 = t57 * t456;
+    let t493 = t63 * t454;
+    let t494 = t60 * t454;
+    let t495 = t57 * t455;
+    let t496 = t60 * t465;
+    let t497 = t63 * t464;
+    let t498 = t63 * t463;
+    let t499 = t57 * t465;
+    let t500 = t57 * t464;
+    let t501 = t60 * t463;
+    let t502 = t276 * t468;
+    let t503 = t277 * t467;
+    let t504 = t277 * t466;
+    let t505 = t275 * t468;
+    let t506 = t275 * t467;
+    let t507 = t276 * t466;
+    let t508 = t60 * t468;
+    let t509 = t63 * t467;
+    let t510 = t63 * t466;
+    let t511 = t57 * t468;
+    let t512 = t57 * t467;
+    let t513 = t60 * t466;
+    let t514 = t284 * t448 + t285 * t449 + t286 * t450 + t289 * t446 - t288 * t447
+        + 0.5 * t475 + 0.5 * t476 + 0.5 * t477 + 0.5 * t484 - 0.5 * t485 + 0.5 * t496
+        - 0.5 * t497 + 0.5 * t502 - 0.5 * t503;
+    let t515 = t284 * t449 + t285 * t451 + t286 * t452 + t287 * t447 - t289 * t445
+        + 0.5 * t478 + 0.5 * t479 + 0.5 * t480 + 0.5 * t486 - 0.5 * t487 + 0.5 * t498
+        - 0.5 * t499 + 0.5 * t504 - 0.5 * t505;
+    let t516 = t284 * t450 + t285 * t452 + t286 * t453 + t288 * t445 - t287 * t446
+        + 0.5 * t481 + 0.5 * t482 + 0.5 * t483 + 0.5 * t488 - 0.5 * t489 + 0.5 * t500
+        - 0.5 * t501 + 0.5 * t506 - 0.5 * t507;
+    let t517 = t287 * t444 - t286 * t446 + t285 * t447 - 0.5 * t490 + 0.5 * t491
+        + 0.5 * t508 - 0.5 * t509;
+    let t518 = t288 * t444 - t284 * t447 + t286 * t445 - 0.5 * t492 + 0.5 * t493
+        + 0.5 * t510 - 0.5 * t511;
+    let t519 = t289 * t444 - t285 * t445 + t284 * t446 - 0.5 * t494 + 0.5 * t495
+        + 0.5 * t512 - 0.5 * t513;
+    let t520 = 0.5 * t475 + 0.5 * t476 + 0.5 * t477 + 0.5 * t484 - 0.5 * t485
+        - 0.5 * t496 + 0.5 * t497 - 0.5 * t502 + 0.5 * t503;
+    let t521 = 0.5 * t478 + 0.5 * t479 + 0.5 * t480 + 0.5 * t486 - 0.5 * t487
+        - 0.5 * t498 + 0.5 * t499 - 0.5 * t504 + 0.5 * t505;
+    let t522 = 0.5 * t481 + 0.5 * t482 + 0.5 * t483 + 0.5 * t488 - 0.5 * t489
+        - 0.5 * t500 + 0.5 * t501 - 0.5 * t506 + 0.5 * t507;
+    let t523 = 0.5 * t491 - 0.5 * t490 - 0.5 * t508 + 0.5 * t509;
+    let t524 = 0.5 * t493 - 0.5 * t492 - 0.5 * t510 + 0.5 * t511;
+    let t525 = 0.5 * t495 - 0.5 * t494 - 0.5 * t512 + 0.5 * t513;
+    let t526 = p.m5 + t444;
+    let t527 = t255 + t445;
+    let t528 = t256 + t446;
+    let t529 = t257 + t447;
+    let t530 = t259 + t448;
+    let t531 = t260 + t449;
+    let t532 = t261 + t450;
+    let t533 = t262 + t451;
+    let t534 = t263 + t452;
+    let t535 = t264 + t453;
+    let t536 = t271 + t454;
+    let t537 = t272 + t455;
+    let t538 = t273 + t456;
+    let t539 = (2.0 * t268 - 2.0 * t269 + 2.0 * t274 - 2.0 * t240 * t271) + t457;
+    let t540 = (t230 * t249 - t228 * t251 + t229 * t253 - t230 * t252 - t241 * t271
+        - t240 * t272) + t458;
+    let t541 = (t228 * t250 - t229 * t249 + t229 * t254 - t230 * t253 - t242 * t271
+        - t240 * t273) + t459;
+    let t542 = (2.0 * t269 - 2.0 * t270 + 2.0 * t274 - 2.0 * t241 * t272) + t460;
+    let t543 = (t228 * t252 - t229 * t250 + t230 * t251 - t228 * t254 - t242 * t272
+        - t241 * t273) + t461;
+    let t544 = (2.0 * t270 - 2.0 * t268 + 2.0 * t274 - 2.0 * t242 * t273) + t462;
+    let t545 = (t228 * t259 + t229 * t260 + t230 * t261 + t233 * t256 - t232 * t257)
+        + t463;
+    let t546 = (t228 * t260 + t229 * t262 + t230 * t263 + t231 * t257 - t233 * t255)
+        + t464;
+    let t547 = (t228 * t261 + t229 * t263 + t230 * t264 + t232 * t255 - t231 * t256)
+        + t465;
+    let t548 = (p.m5 * t231 - t230 * t256 + t229 * t257) + t466;
+    let t549 = (p.m5 * t232 - t228 * t257 + t230 * t255) + t467;
+    let t550 = (p.m5 * t233 - t229 * t255 + t228 * t256) + t468;
+    let t551 = t35 * t530 + t39 * t531 + t43 * t532 + t227 * t528 - t226 * t529;
+    let t552 = t35 * t531 + t39 * t533 + t43 * t534 + t225 * t529 - t227 * t527;
+    let t553 = t35 * t532 + t39 * t534 + t43 * t535 + t226 * t527 - t225 * t528;
+    let t554 = t225 * t526 - t43 * t528 + t39 * t529;
+    let t555 = t226 * t526 - t35 * t529 + t43 * t527;
+    let t556 = t227 * t526 - t39 * t527 + t35 * t528;
+    let t557 = t35 * t539;
+    let t558 = t39 * t540;
+    let t559 = t43 * t541;
+    let t560 = t35 * t540;
+    let t561 = t39 * t542;
+    let t562 = t43 * t543;
+    let t563 = t35 * t541;
+    let t564 = t39 * t543;
+    let t565 = t43 * t544;
+    let t566 = t227 * t537;
+    let t567 = t226 * t538;
+    let t568 = t225 * t538;
+    let t569 = t227 * t536;
+    let t570 = t226 * t536;
+    let t571 = t225 * t537;
+    let t572 = t43 * t537;
+    let t573 = t39 * t538;
+    let t574 = t35 * t538;
+    let t575 = t43 * t536;
+    let t576 = t39 * t536;
+    let t577 = t35 * t537;
+    let t578 = t39 * t547;
+    let t579 = t43 * t546;
+    let t580 = t43 * t545;
+    let t581 = t35 * t547;
+    let t582 = t35 * t546;
+    let t583 = t39 * t545;
+    let t584 = t226 * t550;
+    let t585 = t227 * t549;
+    let t586 = t227 * t548;
+    let t587 = t225 * t550;
+    let t588 = t225 * t549;
+    let t589 = t226 * t548;
+    let t590 = t39 * t550;
+    let t591 = t43 * t549;
+    let t592 = t43 * t548;
+    let t593 = t35 * t550;
+    let t594 = t35 * t549;
+    let t595 = t39 * t548;
+    let t596 = t234 * t530 + t235 * t531 + t236 * t532 + t239 * t528 - t238 * t529
+        + 0.5 * t557 + 0.5 * t558 + 0.5 * t559 + 0.5 * t566 - 0.5 * t567 + 0.5 * t578
+        - 0.5 * t579 + 0.5 * t584 - 0.5 * t585;
+    let t597 = t234 * t531 + t235 * t533 + t236 * t534 + t237 * t529 - t239 * t527
+        + 0.5 * t560 + 0.5 * t561 + 0.5 * t562 + 0.5 * t568 - 0.5 * t569 + 0.5 * t580
+        - 0.5 * t581 + 0.5 * t586 - 0.5 * t587;
+    let t598 = t234 * t532 + t235 * t534 + t236 * t535 + t238 * t527 - t237 * t528
+        + 0.5 * t563 + 0.5 * t564 + 0.5 * t565 + 0.5 * t570 - 0.5 * t571 + 0.5 * t582
+        - 0.5 * t583 + 0.5 * t588 - 0.5 * t589;
+    let t599 = t237 * t526 - t236 * t528 + t235 * t529 - 0.5 * t572 + 0.5 * t573
+        + 0.5 * t590 - 0.5 * t591;
+    let t600 = t238 * t526 - t234 * t529 + t236 * t527 - 0.5 * t574 + 0.5 * t575
+        + 0.5 * t592 - 0.5 * t593;
+    let t601 = t239 * t526 - t235 * t527 + t234 * t528 - 0.5 * t576 + 0.5 * t577
+        + 0.5 * t594 - 0.5 * t595;
+    let t602 = 0.5 * t557 + 0.5 * t558 + 0.5 * t559 + 0.5 * t566 - 0.5 * t567
+        - 0.5 * t578 + 0.5 * t579 - 0.5 * t584 + 0.5 * t585;
+    let t603 = 0.5 * t560 + 0.5 * t561 + 0.5 * t562 + 0.5 * t568 - 0.5 * t569
+        - 0.5 * t580 + 0.5 * t581 - 0.5 * t586 + 0.5 * t587;
+    let t604 = 0.5 * t563 + 0.5 * t564 + 0.5 * t565 + 0.5 * t570 - 0.5 * t571
+        - 0.5 * t582 + 0.5 * t583 - 0.5 * t588 + 0.5 * t589;
+    let t605 = 0.5 * t573 - 0.5 * t572 - 0.5 * t590 + 0.5 * t591;
+    let t606 = 0.5 * t575 - 0.5 * t574 - 0.5 * t592 + 0.5 * t593;
+    let t607 = 0.5 * t577 - 0.5 * t576 - 0.5 * t594 + 0.5 * t595;
+    let t608 = p.m4 + t526;
+    let t609 = t205 + t527;
+    let t610 = t206 + t528;
+    let t611 = t207 + t529;
+    let t612 = t209 + t530;
+    let t613 = t210 + t531;
+    let t614 = t211 + t532;
+    let t615 = t212 + t533;
+    let t616 = t213 + t534;
+    let t617 = t214 + t535;
+    let t618 = t221 + t536;
+    let t619 = t222 + t537;
+    let t620 = t223 + t538;
+    let t621 = (2.0 * t218 - 2.0 * t219 + 2.0 * t224 - 2.0 * t190 * t221) + t539;
+    let t622 = (t180 * t199 - t178 * t201 + t179 * t203 - t180 * t202 - t191 * t221
+        - t190 * t222) + t540;
+    let t623 = (t178 * t200 - t179 * t199 + t179 * t204 - t180 * t203 - t192 * t221
+        - t190 * t223) + t541;
+    let t624 = (2.0 * t219 - 2.0 * t220 + 2.0 * t224 - 2.0 * t191 * t222) + t542;
+    let t625 = (t178 * t202 - t179 * t200 + t180 * t201 - t178 * t204 - t192 * t222
+        - t191 * t223) + t543;
+    let t626 = (2.0 * t220 - 2.0 * t218 + 2.0 * t224 - 2.0 * t192 * t223) + t544;
+    let t627 = (t178 * t209 + t179 * t210 + t180 * t211 + t183 * t206 - t182 * t207)
+        + t545;
+    let t628 = (t178 * t210 + t179 * t212 + t180 * t213 + t181 * t207 - t183 * t205)
+        + t546;
+    let t629 = (t178 * t211 + t179 * t213 + t180 * t214 + t182 * t205 - t181 * t206)
+        + t547;
+    let t630 = (p.m4 * t181 - t180 * t206 + t179 * t207) + t548;
+    let t631 = (p.m4 * t182 - t178 * t207 + t180 * t205) + t549;
+    let t632 = (p.m4 * t183 - t179 * t205 + t178 * t206) + t550;
+    let t633 = t36 * t612 + t40 * t613 + t44 * t614 + t177 * t610 - t176 * t611;
+    let t634 = t36 * t613 + t40 * t615 + t44 * t616 + t175 * t611 - t177 * t609;
+    let t635 = t36 * t614 + t40 * t616 + t44 * t617 + t176 * t609 - t175 * t610;
+    let t636 = t175 * t608 - t44 * t610 + t40 * t611;
+    let t637 = t176 * t608 - t36 * t611 + t44 * t609;
+    let t638 = t177 * t608 - t40 * t609 + t36 * t610;
+    let t639 = t36 * t621;
+    let t640 = t40 * t622;
+    let t641 = t44 * t623;
+    let t642 = t36 * t622;
+    let t643 = t40 * t624;
+    let t644 = t44 * t625;
+    let t645 = t36 * t623;
+    let t646 = t40 * t625;
+    let t647 = t44 * t626;
+    let t648 = t177 * t619;
+    let t649 = t176 * t620;
+    let t650 = t175 * t620;
+    let t651 = t177 * t618;
+    let t652 = t176 * t618;
+    let t653 = t175 * t619;
+    let t654 = t44 * t619;
+    let t655 = t40 * t620;
+    let t656 = t36 * t620;
+    let t657 = t44 * t618;
+    let t658 = t40 * t618;
+    let t659 = t36 * t619;
+    let t660 = t40 * t629;
+    let t661 = t44 * t628;
+    let t662 = t44 * t627;
+    let t663 = t36 * t629;
+    let t664 = t36 * t628;
+    let t665 = t40 * t627;
+    let t666 = t176 * t632;
+    let t667 = t177 * t631;
+    let t668 = t177 * t630;
+    let t669 = t175 * t632;
+    let t670 = t175 * t631;
+    let t671 = t176 * t630;
+    let t672 = t40 * t632;
+    let t673 = t44 * t631;
+    let t674 = t44 * t630;
+    let t675 = t36 * t632;
+    let t676 = t36 * t631;
+    let t677 = t40 * t630;
+    let t678 = t184 * t612 + t185 * t613 + t186 * t614 + t189 * t610 - t188 * t611
+        + 0.5 * t639 + 0.5 * t640 + 0.5 * t641 + 0.5 * t648 - 0.5 * t649 + 0.5 * t660
+        - 0.5 * t661 + 0.5 * t666 - 0.5 * t667;
+    let t679 = t184 * t613 + t185 * t615 + t186 * t616 + t187 * t611 - t189 * t609
+        + 0.5 * t642 + 0.5 * t643 + 0.5 * t644 + 0.5 * t650 - 0.5 * t651 + 0.5 * t662
+        - 0.5 * t663 + 0.5 * t668 - 0.5 * t669;
+    let t680 = t184 * t614 + t185 * t616 + t186 * t617 + t188 * t609 - t187 * t610
+        + 0.5 * t645 + 0.5 * t646 + 0.5 * t647 + 0.5 * t652 - 0.5 * t653 + 0.5 * t664
+        - 0.5 * t665 + 0.5 * t670 - 0.5 * t671;
+    let t681 = t187 * t608 - t186 * t610 + t185 * t611 - 0.5 * t654 + 0.5 * t655
+        + 0.5 * t672 - 0.5 * t673;
+    let t682 = t188 * t608 - t184 * t611 + t186 * t609 - 0.5 * t656 + 0.5 * t657
+        + 0.5 * t674 - 0.5 * t675;
+    let t683 = 0.5 * t639 + 0.5 * t640 + 0.5 * t641 + 0.5 * t648 - 0.5 * t649
+        - 0.5 * t660 + 0.5 * t661 - 0.5 * t666 + 0.5 * t667;
+    let t684 = 0.5 * t642 + 0.5 * t643 + 0.5 * t644 + 0.5 * t650 - 0.5 * t651
+        - 0.5 * t662 + 0.5 * t663 - 0.5 * t668 + 0.5 * t669;
+    let t685 = 0.5 * t645 + 0.5 * t646 + 0.5 * t647 + 0.5 * t652 - 0.5 * t653
+        - 0.5 * t664 + 0.5 * t665 - 0.5 * t670 + 0.5 * t671;
+    let t686 = 0.5 * t655 - 0.5 * t654 - 0.5 * t672 + 0.5 * t673;
+    let t687 = 0.5 * t657 - 0.5 * t656 - 0.5 * t674 + 0.5 * t675;
+    let t688 = 0.5 * t659 - 0.5 * t658 - 0.5 * t676 + 0.5 * t677;
+    let t689 = p.m3 + t608;
+    let t690 = t155 + t609;
+    let t691 = t156 + t610;
+    let t692 = t157 + t611;
+    let t693 = t159 + t612;
+    let t694 = t160 + t613;
+    let t695 = t161 + t614;
+    let t696 = t162 + t615;
+    let t697 = t163 + t616;
+    let t698 = t164 + t617;
+    let t699 = t171 + t618;
+    let t700 = t172 + t619;
+    let t701 = t173 + t620;
+    let t702 = (2.0 * t168 - 2.0 * t169 + 2.0 * t174 - 2.0 * t140 * t171) + t621;
+    let t703 = (t130 * t149 - t128 * t151 + t129 * t153 - t130 * t152 - t141 * t171
+        - t140 * t172) + t622;
+    let t704 = (t128 * t150 - t129 * t149 + t129 * t154 - t130 * t153 - t142 * t171
+        - t140 * t173) + t623;
+    let t705 = (2.0 * t169 - 2.0 * t170 + 2.0 * t174 - 2.0 * t141 * t172) + t624;
+    let t706 = (t128 * t152 - t129 * t150 + t130 * t151 - t128 * t154 - t142 * t172
+        - t141 * t173) + t625;
+    let t707 = (2.0 * t170 - 2.0 * t168 + 2.0 * t174 - 2.0 * t142 * t173) + t626;
+    let t708 = (t128 * t159 + t129 * t160 + t130 * t161 + t133 * t156 - t132 * t157)
+        + t627;
+    let t709 = (t128 * t160 + t129 * t162 + t130 * t163 + t131 * t157 - t133 * t155)
+        + t628;
+    let t710 = (t128 * t161 + t129 * t163 + t130 * t164 + t132 * t155 - t131 * t156)
+        + t629;
+    let t711 = (p.m3 * t131 - t130 * t156 + t129 * t157) + t630;
+    let t712 = (p.m3 * t132 - t128 * t157 + t130 * t155) + t631;
+    let t713 = (p.m3 * t133 - t129 * t155 + t128 * t156) + t632;
+    let t714 = t24 * t693 + t28 * t694 + t32 * t695 + t127 * t691 - t126 * t692;
+    let t715 = t24 * t694 + t28 * t696 + t32 * t697 + t125 * t692 - t127 * t690;
+    let t716 = t24 * t695 + t28 * t697 + t32 * t698 + t126 * t690 - t125 * t691;
+    let t717 = t125 * t689 - t32 * t691 + t28 * t692;
+    let t718 = t126 * t689 - t24 * t692 + t32 * t690;
+    let t719 = t127 * t689 - t28 * t690 + t24 * t691;
+    let t720 = t24 * t702;
+    let t721 = t28 * t703;
+    let t722 = t32 * t704;
+    let t723 = t24 * t703;
+    let t724 = t28 * t705;
+    let t725 = t32 * t706;
+    let t726 = t24 * t704;
+    let t727 = t28 * t706;
+    let t728 = t32 * t707;
+    let t729 = t127 * t700;
+    let t730 = t126 * t701;
+    let t731 = t125 * t701;
+    let t732 = t127 * t699;
+    let t733 = t126 * t699;
+    let t734 = t125 * t700;
+    let t735 = t32 * t700;
+    let t736 = t28 * t701;
+    let t737 = t24 * t701;
+    let t738 = t32 * t699;
+    let t739 = t28 * t710;
+    let t740 = t32 * t709;
+    let t741 = t32 * t708;
+    let t742 = t24 * t710;
+    let t743 = t24 * t709;
+    let t744 = t28 * t708;
+    let t745 = t126 * t713;
+    let t746 = t127 * t712;
+    let t747 = t127 * t711;
+    let t748 = t125 * t713;
+    let t749 = t125 * t712;
+    let t750 = t126 * t711;
+    let t751 = t28 * t713;
+    let t752 = t32 * t712;
+    let t753 = t32 * t711;
+    let t754 = t24 * t713;
+    let t755 = t134 * t695 + t135 * t697 + t136 * t698 + t138 * t690 - t137 * t691
+        + 0.5 * t726 + 0.5 * t727 + 0.5 * t728 + 0.5 * t733 - 0.5 * t734 + 0.5 * t743
+        - 0.5 * t744 + 0.5 * t749 - 0.5 * t750;
+    let t756 = 0.5 * t720 + 0.5 * t721 + 0.5 * t722 + 0.5 * t729 - 0.5 * t730
+        - 0.5 * t739 + 0.5 * t740 - 0.5 * t745 + 0.5 * t746;
+    let t757 = 0.5 * t723 + 0.5 * t724 + 0.5 * t725 + 0.5 * t731 - 0.5 * t732
+        - 0.5 * t741 + 0.5 * t742 - 0.5 * t747 + 0.5 * t748;
+    let t758 = 0.5 * t726 + 0.5 * t727 + 0.5 * t728 + 0.5 * t733 - 0.5 * t734
+        - 0.5 * t743 + 0.5 * t744 - 0.5 * t749 + 0.5 * t750;
+    let t759 = 0.5 * t736 - 0.5 * t735 - 0.5 * t751 + 0.5 * t752;
+    let t760 = 0.5 * t738 - 0.5 * t737 - 0.5 * t753 + 0.5 * t754;
+    let t761 = p.m2 + t689;
+    let t762 = t105 + t690;
+    let t763 = t106 + t691;
+    let t764 = t107 + t692;
+    let t765 = t110 + t694;
+    let t766 = t111 + t695;
+    let t767 = t113 + t697;
+    let t768 = t114 + t698;
+    let t769 = t123 + t701;
+    let t770 = (dq1 * t99 - t81 * t101 + t82 * t103 - dq1 * t102 - t92 * t121
+        - t91 * t122) + t703;
+    let t771 = (t81 * t111 + t82 * t113 + dq1 * t114 + t84 * t105 - t83 * t106) + t710;
+    let t772 = (t81 * t106 - t82 * t105) + t713;
+    let t773 = t14 * (t109 + t693) + t13 * t765 - t80 * t764;
+    let t774 = t14 * t765 + t13 * (t112 + t696) + t79 * t764;
+    let t775 = t14 * t766 + t13 * t767 + t80 * t762 - t79 * t763;
+    let t776 = t79 * t761 + t13 * t764;
+    let t777 = t80 * t761 - t14 * t764;
+    let t778 = t14
+        * ((t81 * t100 - t82 * t99 + t82 * t104 - dq1 * t103 - t93 * t121 - t91 * t123)
+            + t704);
+    let t779 = t13
+        * ((t81 * t102 - t82 * t100 + dq1 * t101 - t81 * t104 - t93 * t122 - t92 * t123)
+            + t706);
+    let t780 = t80 * (t121 + t699);
+    let t781 = t79 * (t122 + t700);
+    let t782 = t14 * ((t81 * t110 + t82 * t112 + dq1 * t113 + t83 * t107) + t709);
+    let t783 = t13 * ((t81 * t109 + t82 * t110 + dq1 * t111 - t84 * t107) + t708);
+    let t784 = t79 * ((p.m2 * t84 - t81 * t107 + dq1 * t105) + t712);
+    let t785 = t80 * ((p.m2 * t83 - dq1 * t106 + t82 * t107) + t711);
+    let t786 = t85 * t766 + t86 * t767 + t87 * t768 + t89 * t762 - t88 * t763
+        + 0.5 * t778 + 0.5 * t779 + 0.5 * t780 - 0.5 * t781 + 0.5 * t782 - 0.5 * t783
+        + 0.5 * t784 - 0.5 * t785;
+    let t787 = (p.i1zz + p.m1 * (t76 * t76 + t77 * t77 + t78 * t78) - t78 * (p.m1 * t78))
+        + t768;
+    let t788 = 0.5
+        * (2.0 * p.m1 * (t76 * (-dq1 * t77) + t77 * (dq1 * t76))
+            + ((2.0 * t120 - 2.0 * t118 + 2.0 * t124 - 2.0 * t93 * t123) + t707));
+    let t789 = 1.0 / t787;
+    let t790 = t775 * t789;
+    let t791 = t716 * t789;
+    let t792 = t635 * t789;
+    let t793 = t553 * t789;
+    let t794 = t471 * t789;
+    let t795 = t389 * t789;
+    let t796 = t14 * t773 + t13 * t774 + t79 * t776 + t80 * t777 - t787 * t790 * t790;
+    let t797 = 1.0 / t796;
+    let t798 = t797
+        * (t14 * t714 + t13 * t715 + t79 * t717 + t80 * t718 - t787 * t790 * t791);
+    let t799 = t797
+        * (t14 * t633 + t13 * t634 + t79 * t636 + t80 * t637 - t787 * t790 * t792);
+    let t800 = t797
+        * (t14 * t551 + t13 * t552 + t79 * t554 + t80 * t555 - t787 * t790 * t793);
+    let t801 = t797
+        * (t14 * t469 + t13 * t470 + t79 * t472 + t80 * t473 - t787 * t790 * t794);
+    let t802 = t797
+        * (t14 * t387 + t13 * t388 + t79 * t390 + t80 * t391 - t787 * t790 * t795);
+    let t803 = t24 * t714 + t28 * t715 + t32 * t716 + t125 * t717 + t126 * t718
+        + t127 * t719 - t787 * t791 * t791 - t796 * t798 * t798;
+    let t804 = 1.0 / t803;
+    let t805 = t804
+        * (t24 * t633 + t28 * t634 + t32 * t635 + t125 * t636 + t126 * t637 + t127 * t638
+            - t787 * t791 * t792 - t796 * t798 * t799);
+    let t806 = t804
+        * (t24 * t551 + t28 * t552 + t32 * t553 + t125 * t554 + t126 * t555 + t127 * t556
+            - t787 * t791 * t793 - t796 * t798 * t800);
+    let t807 = t804
+        * (t24 * t469 + t28 * t470 + t32 * t471 + t125 * t472 + t126 * t473 + t127 * t474
+            - t787 * t791 * t794 - t796 * t798 * t801);
+    let t808 = t804
+        * (t24 * t387 + t28 * t388 + t32 * t389 + t125 * t390 + t126 * t391 + t127 * t392
+            - t787 * t791 * t795 - t796 * t798 * t802);
+    let t809 = t36 * t633 + t40 * t634 + t44 * t635 + t175 * t636 + t176 * t637
+        + t177 * t638 - t787 * t792 * t792 - t796 * t799 * t799 - t803 * t805 * t805;
+    let t810 = 1.0 / t809;
+    let t811 = t810
+        * (t36 * t551 + t40 * t552 + t44 * t553 + t175 * t554 + t176 * t555 + t177 * t556
+            - t787 * t792 * t793 - t796 * t799 * t800 - t803 * t805 * t806);
+    let t812 = t810
+        * (t36 * t469 + t40 * t470 + t44 * t471 + t175 * t472 + t176 * t473 + t177 * t474
+            - t787 * t792 * t794 - t796 * t799 * t801 - t803 * t805 * t807);
+    let t813 = t810
+        * (t36 * t387 + t40 * t388 + t44 * t389 + t175 * t390 + t176 * t391 + t177 * t392
+            - t787 * t792 * t795 - t796 * t799 * t802 - t803 * t805 * t808);
+    let t814 = t35 * t551 + t39 * t552 + t43 * t553 + t225 * t554 + t226 * t555
+        + t227 * t556 - t787 * t793 * t793 - t796 * t800 * t800 - t803 * t806 * t806
+        - t809 * t811 * t811;
+    let t815 = 1.0 / t814;
+    let t816 = t815
+        * (t35 * t469 + t39 * t470 + t43 * t471 + t225 * t472 + t226 * t473 + t227 * t474
+            - t787 * t793 * t794 - t796 * t800 * t801 - t803 * t806 * t807
+            - t809 * t811 * t812);
+    let t817 = t815
+        * (t35 * t387 + t39 * t388 + t43 * t389 + t225 * t390 + t226 * t391 + t227 * t392
+            - t787 * t793 * t795 - t796 * t800 * t802 - t803 * t806 * t808
+            - t809 * t811 * t813);
+    let t818 = t57 * t469 + t60 * t470 + t63 * t471 + t275 * t472 + t276 * t473
+        + t277 * t474 - t787 * t794 * t794 - t796 * t801 * t801 - t803 * t807 * t807
+        - t809 * t812 * t812 - t814 * t816 * t816;
+    let t819 = 1.0 / t818;
+    let t820 = t819
+        * (t11 * (p.i7yz - p.m7 * p.c7y * p.c7z) + t12 * (p.i7xz - p.m7 * p.c7x * p.c7z)
+            - t787 * t794 * t795 - t796 * t801 * t802 - t803 * t807 * t808
+            - t809 * t812 * t813 - t814 * t816 * t817);
+    let t821 = 1.0
+        / (p.i7zz + p.m7 * (p.c7y * p.c7y + p.c7x * p.c7x) - t787 * t795 * t795
+            - t796 * t802 * t802 - t803 * t808 * t808 - t809 * t813 * t813
+            - t814 * t817 * t817 - t818 * t820 * t820);
+    let t822 = -t790;
+    let t823 = -t791 - t798 * t822;
+    let t824 = -t798;
+    let t825 = -t792 - t799 * t822 - t805 * t823;
+    let t826 = -t799 - t805 * t824;
+    let t827 = -t805;
+    let t828 = -t793 - t800 * t822 - t806 * t823 - t811 * t825;
+    let t829 = -t800 - t806 * t824 - t811 * t826;
+    let t830 = -t806 - t811 * t827;
+    let t831 = -t811;
+    let t832 = -t794 - t801 * t822 - t807 * t823 - t812 * t825 - t816 * t828;
+    let t833 = -t801 - t807 * t824 - t812 * t826 - t816 * t829;
+    let t834 = -t807 - t812 * t827 - t816 * t830;
+    let t835 = -t812 - t816 * t831;
+    let t836 = -t816;
+    let t837 = -t795 - t802 * t822 - t808 * t823 - t813 * t825 - t817 * t828
+        - t820 * t832;
+    let t838 = -t802 - t808 * t824 - t813 * t826 - t817 * t829 - t820 * t833;
+    let t839 = -t808 - t813 * t827 - t817 * t830 - t820 * t834;
+    let t840 = -t813 - t817 * t831 - t820 * t835;
+    let t841 = -t817 - t820 * t836;
+    let t842 = -t820;
+    let t843 = t797 * t822 + t804 * t823 * t824 + t810 * t825 * t826 + t815 * t828 * t829
+        + t819 * t832 * t833 + t821 * t837 * t838;
+    let t844 = t804 * t823 + t810 * t825 * t827 + t815 * t828 * t830 + t819 * t832 * t834
+        + t821 * t837 * t839;
+    let t845 = t810 * t825 + t815 * t828 * t831 + t819 * t832 * t835
+        + t821 * t837 * t840;
+    let t846 = t815 * t828 + t819 * t832 * t836 + t821 * t837 * t841;
+    let t847 = t819 * t832 + t821 * t837 * t842;
+    let t848 = t821 * t837;
+    let t849 = t804 * t824 + t810 * t826 * t827 + t815 * t829 * t830 + t819 * t833 * t834
+        + t821 * t838 * t839;
+    let t850 = t810 * t826 + t815 * t829 * t831 + t819 * t833 * t835
+        + t821 * t838 * t840;
+    let t851 = t815 * t829 + t819 * t833 * t836 + t821 * t838 * t841;
+    let t852 = t819 * t833 + t821 * t838 * t842;
+    let t853 = t821 * t838;
+    let t854 = t810 * t827 + t815 * t830 * t831 + t819 * t834 * t835
+        + t821 * t839 * t840;
+    let t855 = t815 * t830 + t819 * t834 * t836 + t821 * t839 * t841;
+    let t856 = t819 * t834 + t821 * t839 * t842;
+    let t857 = t821 * t839;
+    let t858 = t815 * t831 + t819 * t835 * t836 + t821 * t840 * t841;
+    let t859 = t819 * t835 + t821 * t840 * t842;
+    let t860 = t821 * t840;
+    let t861 = t819 * t836 + t821 * t841 * t842;
+    let t862 = t821 * t841;
+    let t863 = t821 * t842;
+    let t864 = (0.5 * t778 + 0.5 * t779 + 0.5 * t780 - 0.5 * t781 - 0.5 * t782
+        + 0.5 * t783 - 0.5 * t784 + 0.5 * t785) - t788 * t790;
+    let t865 = t758 - t788 * t791 - t798 * t864;
+    let t866 = t685 - t788 * t792 - t799 * t864 - t805 * t865;
+    let t867 = t604 - t788 * t793 - t800 * t864 - t806 * t865 - t811 * t866;
+    let t868 = t522 - t788 * t794 - t801 * t864 - t807 * t865 - t812 * t866
+        - t816 * t867;
+    let t869 = t821
+        * (t440 - t788 * t795 - t802 * t864 - t808 * t865 - t813 * t866 - t817 * t867
+            - t820 * t868);
+    let t870 = t819 * t868 - t820 * t869;
+    let t871 = t815 * t867 - t816 * t870 - t817 * t869;
+    let t872 = t810 * t866 - t811 * t871 - t812 * t870 - t813 * t869;
+    let t873 = t804 * t865 - t805 * t872 - t806 * t871 - t807 * t870 - t808 * t869;
+    let t874 = t797 * t864 - t798 * t873 - t799 * t872 - t800 * t871 - t801 * t870
+        - t802 * t869;
+    let t875 = t85 * t773 + t86 * t774 + t87 * t775 + t88 * t776 + t89 * t777
+        + t90 * (t14 * t763 - t13 * t762)
+        + t14
+            * (0.5 * t14
+                * ((2.0 * t118 - 2.0 * t119 + 2.0 * t124 - 2.0 * t91 * t121) + t702)
+                + 0.5 * t13 * t770 - 0.5 * t80 * t769 - 0.5 * t13 * t771
+                - 0.5 * t80 * t772)
+        + t13
+            * (0.5 * t14 * t770
+                + 0.5 * t13
+                    * ((2.0 * t119 - 2.0 * t120 + 2.0 * t124 - 2.0 * t92 * t122) + t705)
+                + 0.5 * t79 * t769 + 0.5 * t14 * t771 + 0.5 * t79 * t772)
+        + t79 * (0.5 * t13 * t769 - 0.5 * t13 * t772)
+        + t80 * (0.5 * t14 * t772 - 0.5 * t14 * t769) - t786 * t790;
+    let t876 = t85 * t714 + t86 * t715 + t87 * t716 + t88 * t717 + t89 * t718
+        + t90 * t719 + t14 * t756 + t13 * t757 + t79 * t759 + t80 * t760 - t786 * t791
+        - t798 * t875;
+    let t877 = t85 * t633 + t86 * t634 + t87 * t635 + t88 * t636 + t89 * t637
+        + t90 * t638 + t14 * t683 + t13 * t684 + t79 * t686 + t80 * t687 - t786 * t792
+        - t799 * t875 - t805 * t876;
+    let t878 = t85 * t551 + t86 * t552 + t87 * t553 + t88 * t554 + t89 * t555
+        + t90 * t556 + t14 * t602 + t13 * t603 + t79 * t605 + t80 * t606 - t786 * t793
+        - t800 * t875 - t806 * t876 - t811 * t877;
+    let t879 = t85 * t469 + t86 * t470 + t87 * t471 + t88 * t472 + t89 * t473
+        + t90 * t474 + t14 * t520 + t13 * t521 + t79 * t523 + t80 * t524 - t786 * t794
+        - t801 * t875 - t807 * t876 - t812 * t877 - t816 * t878;
+    let t880 = t821
+        * (t85 * t387 + t86 * t388 + t87 * t389 + t88 * t390 + t89 * t391 + t90 * t392
+            + t14 * t438 + t13 * t439 + t79 * t441 + t80 * t442 - t786 * t795
+            - t802 * t875 - t808 * t876 - t813 * t877 - t817 * t878 - t820 * t879);
+    let t881 = t819 * t879 - t820 * t880;
+    let t882 = t815 * t878 - t816 * t881 - t817 * t880;
+    let t883 = t810 * t877 - t811 * t882 - t812 * t881 - t813 * t880;
+    let t884 = t804 * t876 - t805 * t883 - t806 * t882 - t807 * t881 - t808 * t880;
+    let t885 = t797 * t875 - t798 * t884 - t799 * t883 - t800 * t882 - t801 * t881
+        - t802 * t880;
+    let t886 = t14
+        * (t134 * t693 + t135 * t694 + t136 * t695 + t139 * t691 - t138 * t692
+            + 0.5 * t720 + 0.5 * t721 + 0.5 * t722 + 0.5 * t729 - 0.5 * t730 + 0.5 * t739
+            - 0.5 * t740 + 0.5 * t745 - 0.5 * t746)
+        + t13
+            * (t134 * t694 + t135 * t696 + t136 * t697 + t137 * t692 - t139 * t690
+                + 0.5 * t723 + 0.5 * t724 + 0.5 * t725 + 0.5 * t731 - 0.5 * t732
+                + 0.5 * t741 - 0.5 * t742 + 0.5 * t747 - 0.5 * t748)
+        + t79
+            * (t137 * t689 - t136 * t691 + t135 * t692 - 0.5 * t735 + 0.5 * t736
+                + 0.5 * t751 - 0.5 * t752)
+        + t80
+            * (t138 * t689 - t134 * t692 + t136 * t690 - 0.5 * t737 + 0.5 * t738
+                + 0.5 * t753 - 0.5 * t754) - t755 * t790;
+    let t887 = t134 * t714 + t135 * t715 + t136 * t716 + t137 * t717 + t138 * t718
+        + t139 * t719 + t24 * t756 + t28 * t757 + t32 * t758 + t125 * t759 + t126 * t760
+        + t127
+            * (0.5 * t24 * t700 - 0.5 * t28 * t699 - 0.5 * t24 * t712 + 0.5 * t28 * t711)
+        - t755 * t791 - t798 * t886;
+    let t888 = t134 * t633 + t135 * t634 + t136 * t635 + t137 * t636 + t138 * t637
+        + t139 * t638 + t24 * t683 + t28 * t684 + t32 * t685 + t125 * t686 + t126 * t687
+        + t127 * t688 - t755 * t792 - t799 * t886 - t805 * t887;
+    let t889 = t134 * t551 + t135 * t552 + t136 * t553 + t137 * t554 + t138 * t555
+        + t139 * t556 + t24 * t602 + t28 * t603 + t32 * t604 + t125 * t605 + t126 * t606
+        + t127 * t607 - t755 * t793 - t800 * t886 - t806 * t887 - t811 * t888;
+    let t890 = t134 * t469 + t135 * t470 + t136 * t471 + t137 * t472 + t138 * t473
+        + t139 * t474 + t24 * t520 + t28 * t521 + t32 * t522 + t125 * t523 + t126 * t524
+        + t127 * t525 - t755 * t794 - t801 * t886 - t807 * t887 - t812 * t888
+        - t816 * t889;
+    let t891 = t821
+        * (t134 * t387 + t135 * t388 + t136 * t389 + t137 * t390 + t138 * t391
+            + t139 * t392 + t24 * t438 + t28 * t439 + t32 * t440 + t125 * t441
+            + t126 * t442 + t127 * t443 - t755 * t795 - t802 * t886 - t808 * t887
+            - t813 * t888 - t817 * t889 - t820 * t890);
+    let t892 = t819 * t890 - t820 * t891;
+    let t893 = t815 * t889 - t816 * t892 - t817 * t891;
+    let t894 = t810 * t888 - t811 * t893 - t812 * t892 - t813 * t891;
+    let t895 = t804 * t887 - t805 * t894 - t806 * t893 - t807 * t892 - t808 * t891;
+    let t896 = t797 * t886 - t798 * t895 - t799 * t894 - t800 * t893 - t801 * t892
+        - t802 * t891;
+    let t897 = t14 * t678 + t13 * t679 + t79 * t681 + t80 * t682 - t680 * t790;
+    let t898 = t24 * t678 + t28 * t679 + t32 * t680 + t125 * t681 + t126 * t682
+        + t127
+            * (t189 * t608 - t185 * t609 + t184 * t610 - 0.5 * t658 + 0.5 * t659
+                + 0.5 * t676 - 0.5 * t677) - t680 * t791 - t798 * t897;
+    let t899 = t184 * t633 + t185 * t634 + t186 * t635 + t187 * t636 + t188 * t637
+        + t189 * t638 + t36 * t683 + t40 * t684 + t44 * t685 + t175 * t686 + t176 * t687
+        + t177 * t688 - t680 * t792 - t799 * t897 - t805 * t898;
+    let t900 = t184 * t551 + t185 * t552 + t186 * t553 + t187 * t554 + t188 * t555
+        + t189 * t556 + t36 * t602 + t40 * t603 + t44 * t604 + t175 * t605 + t176 * t606
+        + t177 * t607 - t680 * t793 - t800 * t897 - t806 * t898 - t811 * t899;
+    let t901 = t184 * t469 + t185 * t470 + t186 * t471 + t187 * t472 + t188 * t473
+        + t189 * t474 + t36 * t520 + t40 * t521 + t44 * t522 + t175 * t523 + t176 * t524
+        + t177 * t525 - t680 * t794 - t801 * t897 - t807 * t898 - t812 * t899
+        - t816 * t900;
+    let t902 = t821
+        * (t184 * t387 + t185 * t388 + t186 * t389 + t187 * t390 + t188 * t391
+            + t189 * t392 + t36 * t438 + t40 * t439 + t44 * t440 + t175 * t441
+            + t176 * t442 + t177 * t443 - t680 * t795 - t802 * t897 - t808 * t898
+            - t813 * t899 - t817 * t900 - t820 * t901);
+    let t903 = t819 * t901 - t820 * t902;
+    let t904 = t815 * t900 - t816 * t903 - t817 * t902;
+    let t905 = t810 * t899 - t811 * t904 - t812 * t903 - t813 * t902;
+    let t906 = t804 * t898 - t805 * t905 - t806 * t904 - t807 * t903 - t808 * t902;
+    let t907 = t797 * t897 - t798 * t906 - t799 * t905 - t800 * t904 - t801 * t903
+        - t802 * t902;
+    let t908 = t14 * t596 + t13 * t597 + t79 * t599 + t80 * t600 - t598 * t790;
+    let t909 = t24 * t596 + t28 * t597 + t32 * t598 + t125 * t599 + t126 * t600
+        + t127 * t601 - t598 * t791 - t798 * t908;
+    let t910 = t36 * t596 + t40 * t597 + t44 * t598 + t175 * t599 + t176 * t600
+        + t177 * t601 - t598 * t792 - t799 * t908 - t805 * t909;
+    let t911 = t234 * t551 + t235 * t552 + t236 * t553 + t237 * t554 + t238 * t555
+        + t239 * t556 + t35 * t602 + t39 * t603 + t43 * t604 + t225 * t605 + t226 * t606
+        + t227 * t607 - t598 * t793 - t800 * t908 - t806 * t909 - t811 * t910;
+    let t912 = t234 * t469 + t235 * t470 + t236 * t471 + t237 * t472 + t238 * t473
+        + t239 * t474 + t35 * t520 + t39 * t521 + t43 * t522 + t225 * t523 + t226 * t524
+        + t227 * t525 - t598 * t794 - t801 * t908 - t807 * t909 - t812 * t910
+        - t816 * t911;
+    let t913 = t821
+        * (t234 * t387 + t235 * t388 + t236 * t389 + t237 * t390 + t238 * t391
+            + t239 * t392 + t35 * t438 + t39 * t439 + t43 * t440 + t225 * t441
+            + t226 * t442 + t227 * t443 - t598 * t795 - t802 * t908 - t808 * t909
+            - t813 * t910 - t817 * t911 - t820 * t912);
+    let t914 = t819 * t912 - t820 * t913;
+    let t915 = t815 * t911 - t816 * t914 - t817 * t913;
+    let t916 = t810 * t910 - t811 * t915 - t812 * t914 - t813 * t913;
+    let t917 = t804 * t909 - t805 * t916 - t806 * t915 - t807 * t914 - t808 * t913;
+    let t918 = t797 * t908 - t798 * t917 - t799 * t916 - t800 * t915 - t801 * t914
+        - t802 * t913;
+    let t919 = t14 * t514 + t13 * t515 + t79 * t517 + t80 * t518 - t516 * t790;
+    let t920 = t24 * t514 + t28 * t515 + t32 * t516 + t125 * t517 + t126 * t518
+        + t127 * t519 - t516 * t791 - t798 * t919;
+    let t921 = t36 * t514 + t40 * t515 + t44 * t516 + t175 * t517 + t176 * t518
+        + t177 * t519 - t516 * t792 - t799 * t919 - t805 * t920;
+    let t922 = t35 * t514 + t39 * t515 + t43 * t516 + t225 * t517 + t226 * t518
+        + t227 * t519 - t516 * t793 - t800 * t919 - t806 * t920 - t811 * t921;
+    let t923 = t284 * t469 + t285 * t470 + t286 * t471 + t287 * t472 + t288 * t473
+        + t289 * t474 + t57 * t520 + t60 * t521 + t63 * t522 + t275 * t523 + t276 * t524
+        + t277 * t525 - t516 * t794 - t801 * t919 - t807 * t920 - t812 * t921
+        - t816 * t922;
+    let t924 = t821
+        * (t284 * t387 + t285 * t388 + t286 * t389 + t287 * t390 + t288 * t391
+            + t289 * t392 + t57 * t438 + t60 * t439 + t63 * t440 + t275 * t441
+            + t276 * t442 + t277 * t443 - t516 * t795 - t802 * t919 - t808 * t920
+            - t813 * t921 - t817 * t922 - t820 * t923);
+    let t925 = t819 * t923 - t820 * t924;
+    let t926 = t815 * t922 - t816 * t925 - t817 * t924;
+    let t927 = t810 * t921 - t811 * t926 - t812 * t925 - t813 * t924;
+    let t928 = t804 * t920 - t805 * t927 - t806 * t926 - t807 * t925 - t808 * t924;
+    let t929 = t797 * t919 - t798 * t928 - t799 * t927 - t800 * t926 - t801 * t925
+        - t802 * t924;
+    let t930 = t14 * t432 + t13 * t433 + t79 * t435 + t80 * t436 - t434 * t790;
+    let t931 = t24 * t432 + t28 * t433 + t32 * t434 + t125 * t435 + t126 * t436
+        + t127 * t437 - t434 * t791 - t798 * t930;
+    let t932 = t36 * t432 + t40 * t433 + t44 * t434 + t175 * t435 + t176 * t436
+        + t177 * t437 - t434 * t792 - t799 * t930 - t805 * t931;
+    let t933 = t35 * t432 + t39 * t433 + t43 * t434 + t225 * t435 + t226 * t436
+        + t227 * t437 - t434 * t793 - t800 * t930 - t806 * t931 - t811 * t932;
+    let t934 = t57 * t432 + t60 * t433 + t63 * t434 + t275 * t435 + t276 * t436
+        + t277 * t437 - t434 * t794 - t801 * t930 - t807 * t931 - t812 * t932
+        - t816 * t933;
+    let t935 = t821
+        * (-t434 * t795 - t802 * t930 - t808 * t931 - t813 * t932 - t817 * t933
+            - t820 * t934);
+    let t936 = t819 * t934 - t820 * t935;
+    let t937 = t815 * t933 - t816 * t936 - t817 * t935;
+    let t938 = t810 * t932 - t811 * t937 - t812 * t936 - t813 * t935;
+    let t939 = t804 * t931 - t805 * t938 - t806 * t937 - t807 * t936 - t808 * t935;
+    let t940 = t797 * t930 - t798 * t939 - t799 * t938 - t800 * t937 - t801 * t936
+        - t802 * t935;
     (
         [
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -6619,20 +4400,20 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -(t1249 * t1324 - t1250 * t1335 - t1251 * t1334 - t1252 * t1333
-                    - t1253 * t1332 - t1254 * t1331 - t1255 * t1330),
-                -(t1249 * t1336 - t1250 * t1347 - t1251 * t1346 - t1252 * t1345
-                    - t1253 * t1344 - t1254 * t1343 - t1255 * t1342),
-                -(t1249 * t1348 - t1250 * t1359 - t1251 * t1358 - t1252 * t1357
-                    - t1253 * t1356 - t1254 * t1355 - t1255 * t1354),
-                -(t1249 * t1360 - t1250 * t1371 - t1251 * t1370 - t1252 * t1369
-                    - t1253 * t1368 - t1254 * t1367 - t1255 * t1366),
-                -(t1249 * t1372 - t1250 * t1383 - t1251 * t1382 - t1252 * t1381
-                    - t1253 * t1380 - t1254 * t1379 - t1255 * t1378),
-                -(t1249 * t1384 - t1250 * t1395 - t1251 * t1394 - t1252 * t1393
-                    - t1253 * t1392 - t1254 * t1391 - t1255 * t1390),
-                -(t1249 * t1396 - t1250 * t1407 - t1251 * t1406 - t1252 * t1405
-                    - t1253 * t1404 - t1254 * t1403 - t1255 * t1402),
+                -(t788 * t789 - t790 * t874 - t791 * t873 - t792 * t872 - t793 * t871
+                    - t794 * t870 - t795 * t869),
+                -(t786 * t789 - t790 * t885 - t791 * t884 - t792 * t883 - t793 * t882
+                    - t794 * t881 - t795 * t880),
+                -(t755 * t789 - t790 * t896 - t791 * t895 - t792 * t894 - t793 * t893
+                    - t794 * t892 - t795 * t891),
+                -(t680 * t789 - t790 * t907 - t791 * t906 - t792 * t905 - t793 * t904
+                    - t794 * t903 - t795 * t902),
+                -(t598 * t789 - t790 * t918 - t791 * t917 - t792 * t916 - t793 * t915
+                    - t794 * t914 - t795 * t913),
+                -(t516 * t789 - t790 * t929 - t791 * t928 - t792 * t927 - t793 * t926
+                    - t794 * t925 - t795 * t924),
+                -(t434 * t789 - t790 * t940 - t791 * t939 - t792 * t938 - t793 * t937
+                    - t794 * t936 - t795 * t935),
             ],
             [
                 0.0,
@@ -6642,13 +4423,13 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -t1335,
-                -t1347,
-                -t1359,
-                -t1371,
-                -t1383,
-                -t1395,
-                -t1407,
+                -t874,
+                -t885,
+                -t896,
+                -t907,
+                -t918,
+                -t929,
+                -t940,
             ],
             [
                 0.0,
@@ -6658,13 +4439,13 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -t1334,
-                -t1346,
-                -t1358,
-                -t1370,
-                -t1382,
-                -t1394,
-                -t1406,
+                -t873,
+                -t884,
+                -t895,
+                -t906,
+                -t917,
+                -t928,
+                -t939,
             ],
             [
                 0.0,
@@ -6674,13 +4455,13 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -t1333,
-                -t1345,
-                -t1357,
-                -t1369,
-                -t1381,
-                -t1393,
-                -t1405,
+                -t872,
+                -t883,
+                -t894,
+                -t905,
+                -t916,
+                -t927,
+                -t938,
             ],
             [
                 0.0,
@@ -6690,13 +4471,13 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -t1332,
-                -t1344,
-                -t1356,
-                -t1368,
-                -t1380,
-                -t1392,
-                -t1404,
+                -t871,
+                -t882,
+                -t893,
+                -t904,
+                -t915,
+                -t926,
+                -t937,
             ],
             [
                 0.0,
@@ -6706,13 +4487,13 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -t1331,
-                -t1343,
-                -t1355,
-                -t1367,
-                -t1379,
-                -t1391,
-                -t1403,
+                -t870,
+                -t881,
+                -t892,
+                -t903,
+                -t914,
+                -t925,
+                -t936,
             ],
             [
                 0.0,
@@ -6722,13 +4503,13 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -t1330,
-                -t1342,
-                -t1354,
-                -t1366,
-                -t1378,
-                -t1390,
-                -t1402,
+                -t869,
+                -t880,
+                -t891,
+                -t902,
+                -t913,
+                -t924,
+                -t935,
             ],
         ],
         [
@@ -6740,63 +4521,61 @@ pub fn state_matrices(
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [
-                t1249 + t1257 * t1282 * t1282 + t1264 * t1283 * t1283
-                    + t1270 * t1285 * t1285 + t1275 * t1288 * t1288
-                    + t1279 * t1292 * t1292 + t1281 * t1297 * t1297,
-                t1303,
-                t1304,
-                t1305,
-                t1306,
-                t1307,
-                t1308,
+                t789 + t797 * t822 * t822 + t804 * t823 * t823 + t810 * t825 * t825
+                    + t815 * t828 * t828 + t819 * t832 * t832 + t821 * t837 * t837,
+                t843,
+                t844,
+                t845,
+                t846,
+                t847,
+                t848,
             ],
             [
-                t1303,
-                t1257 + t1264 * t1284 * t1284 + t1270 * t1286 * t1286
-                    + t1275 * t1289 * t1289 + t1279 * t1293 * t1293
-                    + t1281 * t1298 * t1298,
-                t1309,
-                t1310,
-                t1311,
-                t1312,
-                t1313,
+                t843,
+                t797 + t804 * t824 * t824 + t810 * t826 * t826 + t815 * t829 * t829
+                    + t819 * t833 * t833 + t821 * t838 * t838,
+                t849,
+                t850,
+                t851,
+                t852,
+                t853,
             ],
             [
-                t1304,
-                t1309,
-                t1264 + t1270 * t1287 * t1287 + t1275 * t1290 * t1290
-                    + t1279 * t1294 * t1294 + t1281 * t1299 * t1299,
-                t1314,
-                t1315,
-                t1316,
-                t1317,
+                t844,
+                t849,
+                t804 + t810 * t827 * t827 + t815 * t830 * t830 + t819 * t834 * t834
+                    + t821 * t839 * t839,
+                t854,
+                t855,
+                t856,
+                t857,
             ],
             [
-                t1305,
-                t1310,
-                t1314,
-                t1270 + t1275 * t1291 * t1291 + t1279 * t1295 * t1295
-                    + t1281 * t1300 * t1300,
-                t1318,
-                t1319,
-                t1320,
+                t845,
+                t850,
+                t854,
+                t810 + t815 * t831 * t831 + t819 * t835 * t835 + t821 * t840 * t840,
+                t858,
+                t859,
+                t860,
             ],
             [
-                t1306,
-                t1311,
-                t1315,
-                t1318,
-                t1275 + t1279 * t1296 * t1296 + t1281 * t1301 * t1301,
-                t1321,
-                t1322,
+                t846,
+                t851,
+                t855,
+                t858,
+                t815 + t819 * t836 * t836 + t821 * t841 * t841,
+                t861,
+                t862,
             ],
-            [t1307, t1312, t1316, t1319, t1321, t1279 + t1281 * t1302 * t1302, t1323],
-            [t1308, t1313, t1317, t1320, t1322, t1323, t1281],
+            [t847, t852, t856, t859, t861, t819 + t821 * t842 * t842, t863],
+            [t848, t853, t857, t860, t862, t863, t821],
         ],
     )
 }
 /// The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7.
 pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
+    let q1 = x[0];
     let q2 = x[1];
     let q3 = x[2];
     let q4 = x[3];
@@ -6810,1793 +4589,1199 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let dq5 = x[11];
     let dq6 = x[12];
     let dq7 = x[13];
-    let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = q7.cos();
-    let t11 = q7.sin();
-    let t12 = p.o7x * t9;
-    let t13 = p.c2y * p.c2y;
-    let t14 = p.c2x * p.c2x;
-    let t15 = p.c3y * p.c3y;
-    let t16 = p.c3x * p.c3x;
-    let t17 = p.m3 * (t15 + t16);
-    let t18 = p.o3y * t5;
-    let t19 = p.o4x * t4;
-    let t20 = t19 - t18;
-    let t21 = p.o3y * t4;
-    let t22 = p.o4x * t5;
-    let t23 = -t21 - t22;
-    let t24 = p.c4y * p.c4y;
-    let t25 = p.c4x * p.c4x;
-    let t26 = p.c5x * t6;
-    let t27 = p.c5y * p.c5y;
-    let t28 = p.c5x * p.c5x;
-    let t29 = p.m5 * (t27 + t28);
-    let t30 = p.o5x * t6 * t8;
-    let t31 = p.o5y * t9;
-    let t32 = p.o5x * t6 * t9;
-    let t33 = p.o5y * t8;
-    let t34 = p.c6y * p.c6y;
-    let t35 = p.c6x * p.c6x;
-    let t36 = p.m6 * (t34 + t35);
-    let t37 = p.o7x * t10;
-    let t38 = p.c7x * t10;
-    let t39 = p.c7y * t11;
-    let t40 = p.c7y * p.c7y;
-    let t41 = p.c7x * p.c7x;
-    let t42 = p.m7 * (t40 + t41);
-    let t43 = p.o7x * p.m7 * p.c7y * t11;
-    let t44 = p.c7z * p.c7z;
-    let t45 = p.i7zz + t42;
-    let t46 = p.m6 * p.c6x * p.c6y;
-    let t47 = p.m5 * (t28 - t27);
-    let t48 = p.c6z * p.c6z;
-    let t49 = p.m6 * (t35 - t48);
-    let t50 = p.m7 * p.c7y * (-p.c7x - t37);
-    let t51 = p.m6 * p.c6x * p.c6z;
-    let t52 = p.c7x * t11;
-    let t53 = p.c7y * t10;
-    let t54 = -t52 - t53;
-    let t55 = p.m6 * p.c6y * p.c6z;
-    let t56 = p.m5 * p.c5x * p.c5y;
-    let t57 = t56 - p.i5xy;
-    let t58 = p.m5 * p.c5y;
-    let t59 = p.m6 * p.c6z;
-    let t60 = p.m7 * t54 + t58 - t59;
-    let t61 = p.o5x * t60;
-    let t62 = p.o5x * (-p.o5x - 2.0 * t26);
-    let t63 = p.o5y * (p.o5y + 2.0 * p.c5z);
-    let t64 = p.c5z * p.c5z;
-    let t65 = p.m6 * p.c6y;
-    let t66 = p.m7 * p.c7z;
-    let t67 = t65 - t66;
-    let t68 = p.o5y * t67;
-    let t69 = p.m6 * p.c6x;
-    let t70 = p.m7 * (t39 - p.o7x - t38) - t69;
-    let t71 = p.o5x * t70;
-    let t72 = t52 + t53;
-    let t73 = p.o5y * t60;
-    let t74 = p.m5 * p.c5y * p.c5z;
-    let t75 = -p.m5 - p.m6 - p.m7;
-    let t76 = p.o5y * t75;
-    let t77 = t66 - t65;
-    let t78 = p.m5 * p.c5z;
-    let t79 = p.m4 * p.c4x * p.c4y;
-    let t80 = p.m4 * p.c4y;
-    let t81 = p.m5 * (t27 - t28);
-    let t82 = p.m6 * (t48 - t35);
-    let t83 = p.m7 * p.c7y * (p.c7x + t37);
-    let t84 = p.i5xy - t56;
-    let t85 = t59 - t58 + p.m7 * t72;
-    let t86 = p.o4x * t4 * t85;
-    let t87 = p.o5x * t85;
-    let t88 = p.m4 * p.c4x;
-    let t89 = p.c4z * p.c4z;
-    let t90 = p.o5y * t85;
-    let t91 = p.o5x * t4 * t60;
-    let t92 = p.m4 * p.c4x * p.c4z;
-    let t93 = p.m3 * p.c3x * p.c3y;
-    let t94 = p.o5y * (-p.o5y - 2.0 * p.c5z);
-    let t95 = p.o5y * t77;
-    let t96 = t69 + p.m7 * (p.o7x + t38 - t39);
-    let t97 = p.o5x * t96;
-    let t98 = p.m5 + p.m6 + p.m7;
-    let t99 = p.o5y * t98;
-    let t100 = p.o4x * t4 * t60;
-    let t101 = p.o5x * p.o5x;
-    let t102 = p.o5y * p.o5y;
-    let t103 = p.o3y * p.o3y;
-    let t104 = p.o4x * p.o4x;
-    let t105 = p.o3y * (p.o3y - 2.0 * p.c3z);
-    let t106 = p.c3z * p.c3z;
-    let t107 = p.o3y * t4 * t67;
-    let t108 = p.o5x * t5 * t85;
-    let t109 = p.m3 * p.c3y - p.m4 * p.c4z;
-    let t110 = p.o3y * t109;
-    let t111 = p.m4 * p.c4y * p.c4z;
-    let t112 = t111 - p.i4yz;
-    let t113 = t4 * t112;
-    let t114 = p.m3 * p.c3y * p.c3z;
-    let t115 = p.o7x * (p.o7x + 2.0 * t38 - 2.0 * t39);
-    let t116 = p.m6 * (t35 + t48);
-    let t117 = p.o5x * t4 * t85;
-    let t118 = p.o3y * t4 * t77;
-    let t119 = p.o5x * t67;
-    let t120 = p.o3y * t77;
-    let t121 = p.o5x * t77;
-    let t122 = p.o4x * t77;
-    let t123 = p.o5x * t6 * t85;
-    let t124 = t21 - p.o5y + t22;
-    let t125 = p.i4yz - t111;
-    let t126 = t5 * t125;
-    let t127 = p.o5x * t5 * t60;
-    let t128 = t4 * t125;
-    let t129 = p.o5x * t6 * t77;
-    let t130 = p.o5x - t18 + t19;
-    let t131 = t5 * t112;
-    let t132 = p.o5x * t6 * t67;
-    let t133 = p.m7 * (t40 + t41 + t115);
-    let t134 = t39 - t38;
-    let t135 = p.i7yy - p.i7xx + p.m7 * (t41 - t40);
-    let t136 = t11 * t135;
-    let t137 = p.m7 * p.c7x * p.c7y;
-    let t138 = t137 - p.i7xy;
-    let t139 = t10 * t138;
-    let t140 = p.o7x * p.m7 * p.c7y;
-    let t141 = t136 + 2.0 * t139 + 2.0 * t140;
-    let t142 = t11 * t141;
-    let t143 = p.o7x * (-p.o7x - 2.0 * t38);
-    let t144 = p.i6xx - p.i6yy + p.i7xx - p.i7zz + p.m6 * (t34 - t35) + t142
-        + p.m7 * (t44 - t41 + t143);
-    let t145 = t9 * t144;
-    let t146 = p.m7 * p.c7x * p.c7z;
-    let t147 = t146 - p.i7xz;
-    let t148 = t10 * t147;
-    let t149 = p.m7 * p.c7y * p.c7z;
-    let t150 = p.i7yz - t149;
-    let t151 = t11 * t150;
-    let t152 = p.o7x * p.m7 * p.c7z;
-    let t153 = p.i6xy - t46 + t148 + t151 + t152;
-    let t154 = t8 * t153;
-    let t155 = t145 + 2.0 * t154;
-    let t156 = t9 * t155;
-    let t157 = p.i7xx - p.i7yy + p.m7 * (t40 - t41);
-    let t158 = t11 * t157;
-    let t159 = p.i7xy - t137;
-    let t160 = t10 * t159;
-    let t161 = t158 - t140 + 2.0 * t160;
-    let t162 = t11 * t161;
-    let t163 = p.o7x * (p.o7x + 2.0 * t38);
-    let t164 = p.m7 * (t41 - t40 + t163);
-    let t165 = p.i5yy - p.i5xx - p.i6xx + p.i6zz - p.i7xx + p.i7yy + t47 + t49
-        + 2.0 * t162 + t164;
-    let t166 = p.i5yy - p.i5xx - p.i6xx + p.i6zz - p.i7xx + p.i7yy + t47 + t49 + t156
-        + 2.0 * t162 + t164;
-    let t167 = t7 * t166;
-    let t168 = t10 * t157;
-    let t169 = t11 * t138;
-    let t170 = p.o7x * p.m7 * p.c7x;
-    let t171 = t168 + 2.0 * t169 - t170;
-    let t172 = p.i6xz + p.i7xy + t50 - t51 + t11 * t171;
-    let t173 = t8 * t172;
-    let t174 = t10 * t150;
-    let t175 = p.i7xz - t146;
-    let t176 = t11 * t175;
-    let t177 = t55 - p.i6yz + t174 + t176;
-    let t178 = t9 * t177;
-    let t179 = t56 - p.i5xy + t173 + t178;
-    let t180 = t6 * t179;
-    let t181 = 2.0 * t61 + t167 + 2.0 * t180;
-    let t182 = t158 - 2.0 * t140 + 2.0 * t160;
-    let t183 = t11 * t182;
-    let t184 = p.i6yy - p.i6xx - p.i7xx + p.i7zz + p.m6 * (t35 - t34) + t183
-        + p.m7 * (t41 - t44 + t163);
-    let t185 = t9 * t184;
-    let t186 = t10 * t175;
-    let t187 = t149 - p.i7yz;
-    let t188 = t11 * t187;
-    let t189 = t46 - p.i6xy - t152 + t186 + t188;
-    let t190 = t8 * t189;
-    let t191 = p.o5y * t96;
-    let t192 = t132 + t185 + 2.0 * t190 + t191;
-    let t193 = t136 + 2.0 * t139 + 2.0 * p.m7 * p.c7y * (p.o7x + t30);
-    let t194 = t11 * t193;
-    let t195 = p.m7 * (-p.o7x - t38) - t69;
-    let t196 = p.o5x * t6 * t195;
-    let t197 = t68 + t196;
-    let t198 = t8 * t197;
-    let t199 = p.i4xx - p.i4yy + p.i5xx - p.i5zz + p.i6xx - p.i6yy + p.i7xx - p.i7zz
-        + p.m5 * (t62 - t28 + t63 + t64) + p.m4 * (t24 - t25) + t7 * t181
-        + 2.0 * t9 * t192 + t194 + 2.0 * t198 + p.m7 * (t44 - t41 - t101 + t102 + t143)
-        + p.m6 * (t34 - t35 - t101 + t102);
-    let t200 = t5 * t199;
-    let t201 = t8 * t144;
-    let t202 = t9 * t189;
-    let t203 = t68 + t201 + 2.0 * t202;
-    let t204 = t6 * t203;
-    let t205 = t7 * t172;
-    let t206 = t71 + t204 + t205;
-    let t207 = p.o5y * t70;
-    let t208 = p.o5y * t8 * t70;
-    let t209 = p.m5 * p.c5x * (-p.o5y - p.c5z);
-    let t210 = p.i5xz + p.i6xy - t46 + t148 + t151 + t152 + t208 + t209;
-    let t211 = t6 * t210;
-    let t212 = t10 * t187;
-    let t213 = t11 * t147;
-    let t214 = p.i6yz - t55 + t212 + t213;
-    let t215 = t8 * t214;
-    let t216 = t73 - p.i5yz + t74 + t215;
-    let t217 = t7 * t216;
-    let t218 = p.o5x * t8 * t77;
-    let t219 = p.o5x * (t76 - t78);
-    let t220 = p.i4xy - t79 + t9 * t206 + t211 + t217 + t218 + t219;
-    let t221 = t4 * t220;
-    let t222 = p.o4x * t9 * t70;
-    let t223 = p.o4x * t8 * t77;
-    let t224 = t76 - t78 - t80;
-    let t225 = p.o4x * t224;
-    let t226 = t200 + 2.0 * t221 + 2.0 * t222 + 2.0 * t223 + 2.0 * t225;
-    let t227 = t5 * t226;
-    let t228 = t185 + 2.0 * t190;
-    let t229 = t136 + 2.0 * t139 + t140;
-    let t230 = t11 * t229;
-    let t231 = p.m7 * (t40 - t41 + t143);
-    let t232 = p.i5xx - p.i5yy + p.i6xx - p.i6zz + p.i7xx - p.i7yy + t81 + t82
-        + 2.0 * t230 + t231;
-    let t233 = p.i5xx - p.i5yy + p.i6xx - p.i6zz + p.i7xx - p.i7yy + t81 + t82
-        + t9 * t228 + 2.0 * t230 + t231;
-    let t234 = t7 * t233;
-    let t235 = t10 * t135;
-    let t236 = t11 * t159;
-    let t237 = t170 + t235 + 2.0 * t236;
-    let t238 = t51 - p.i6xz - p.i7xy + t83 + t11 * t237;
-    let t239 = t8 * t238;
-    let t240 = t9 * t214;
-    let t241 = p.i5xy - t56 + t239 + t240;
-    let t242 = t6 * t241;
-    let t243 = t86 + t87 + t234 + 2.0 * t242;
-    let t244 = p.o4x * t4 * t77;
-    let t245 = t121 + t244;
-    let t246 = t145 + 2.0 * t154 + 2.0 * t6 * t245;
-    let t247 = t9 * t246;
-    let t248 = p.o4x * t4 * t96;
-    let t249 = t97 + t248;
-    let t250 = t8 * t249 + p.m5 * p.c5x * (p.o5x + t19);
-    let t251 = p.o5x * t98;
-    let t252 = t88 + t251;
-    let t253 = p.o4x * t252;
-    let t254 = p.i3yy - p.i3xx - p.i4xx + p.i4zz - p.i5xx + p.i5yy - p.i6xx + p.i6zz
-        - p.i7xx + p.i7yy + p.m3 * (t16 - t15) + 2.0 * t162 + t227 + 2.0 * t7 * t243
-        + t247 + 2.0 * t6 * t250 + 2.0 * p.o4x * t4 * t252
-        + p.m7 * (t41 - t40 + t101 + t104 + t163) + p.m5 * (t28 - t27 + t101 + t104)
-        + p.m6 * (t35 - t48 + t101 + t104) + p.m4 * (t25 - t89 + t104);
-    let t255 = t3 * t254;
-    let t256 = t6 * t166;
-    let t257 = t7 * t241;
-    let t258 = p.o5x * t8 * t96;
-    let t259 = p.o5x * t9 * t77;
-    let t260 = p.o5x * p.m5 * p.c5x;
-    let t261 = t256 + 2.0 * t257 + t258 + t259 + t260;
-    let t262 = t4 * t261;
-    let t263 = p.i5xz + p.i6xy - t46 + t148 + t151 + t152 + t208 + t209 + t9 * t203;
-    let t264 = t5 * t263;
-    let t265 = p.o4x * t8 * t96;
-    let t266 = p.o4x * t9 * t77;
-    let t267 = p.o4x * p.m5 * p.c5x;
-    let t268 = t265 + t266 + t267;
-    let t269 = t262 + t264 + t265 + t266 + t267;
-    let t270 = t9 * t238;
-    let t271 = t8 * t177;
-    let t272 = p.i5yz - t74 + t90 + t271;
-    let t273 = p.i5yz - t74 + t90 + t270 + t271;
-    let t274 = t5 * t273;
-    let t275 = p.o4x * t60 + t91 + t274;
-    let t276 = p.i4xz - p.i5xy + t56 - t92 + t173 + t178;
-    let t277 = t4 * t276;
-    let t278 = p.o4x * p.m4 * p.c4z;
-    let t279 = t93 - p.i3xy + t131 + t7 * t269 + t6 * t275 + t277 - t278;
-    let t280 = t255 + 2.0 * t2 * t279;
-    let t281 = 2.0 * t87 + t234 + 2.0 * t242;
-    let t282 = t7 * t281;
-    let t283 = t129 + t145 + 2.0 * t154 + t207;
-    let t284 = t158 + 2.0 * t160 + 2.0 * p.m7 * p.c7y * (-p.o7x - t30);
-    let t285 = t69 + p.m7 * (p.o7x + t38);
-    let t286 = p.o5x * t6 * t285;
-    let t287 = t95 + t286;
-    let t288 = p.i4yy - p.i4xx - p.i5xx + p.i5zz - p.i6xx + p.i6yy - p.i7xx + p.i7zz
-        + p.m5 * (t28 - t64 + p.o5x * (p.o5x + 2.0 * t26) + t94) + p.m4 * (t25 - t24)
-        + t282 + 2.0 * t9 * t283 + t11 * t284 + 2.0 * t8 * t287
-        + p.m7 * (t41 - t44 + t101 - t102 + t163) + p.m6 * (t35 - t34 + t101 - t102);
-    let t289 = t5 * t288;
-    let t290 = t8 * t184;
-    let t291 = t9 * t153;
-    let t292 = t95 + t290 + 2.0 * t291;
-    let t293 = t6 * t292;
-    let t294 = t7 * t238;
-    let t295 = t97 + t293 + t294;
-    let t296 = p.o5y * t8 * t96;
-    let t297 = p.m5 * p.c5x * (p.o5y + p.c5z);
-    let t298 = t46 - p.i5xz - p.i6xy - t152 + t186 + t188 + t296 + t297;
-    let t299 = t6 * t298;
-    let t300 = t7 * t272;
-    let t301 = p.o5x * t8 * t67;
-    let t302 = p.o5x * (t78 + t99);
-    let t303 = t79 - p.i4xy + t9 * t295 + t299 + t300 + t301 + t302;
-    let t304 = t4 * t303;
-    let t305 = p.o3y * t8 * t70;
-    let t306 = p.o3y * t9 * t67;
-    let t307 = p.o3y * p.m5 * p.c5x;
-    let t308 = t305 + t306 - t307;
-    let t309 = t6 * t308;
-    let t310 = p.o3y * t7 * t60;
-    let t311 = p.o4x * t9 * t96;
-    let t312 = p.o4x * t8 * t67;
-    let t313 = t78 + t80 + t99;
-    let t314 = p.o4x * t313;
-    let t315 = p.o5x * t75;
-    let t316 = t315 - t88;
-    let t317 = p.o3y * t316;
-    let t318 = t289 + 2.0 * t304 + t309 + t310 + t311 + t312 + t314 + t317;
-    let t319 = 2.0 * t61 + 2.0 * t100 + t167 + 2.0 * t180;
-    let t320 = p.o3y * t70 + p.o4x * t6 * t67;
-    let t321 = t132 + t185 + 2.0 * t190 + t191 + t4 * t320;
-    let t322 = t120 + p.o4x * t6 * t70;
-    let t323 = p.o3y * t224;
-    let t324 = p.m5 * p.c5x * t6;
-    let t325 = t315 - t88 - t324;
-    let t326 = t8 * t322 + t323 + p.o4x * t325;
-    let t327 = p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
-        + p.i6xx - p.i6yy + p.i7xx - p.i7zz + p.m3 * (t105 - t16 + t106)
-        + p.m2 * (t13 - t14) + t194 + 2.0 * t198 + t3 * t280 + 2.0 * t5 * t318
-        + t7 * t319 + 2.0 * t9 * t321 + 2.0 * t4 * t326
-        + p.m5 * (t62 - t28 + t63 + t64 + t103 - t104)
-        + p.m7 * (t44 - t41 - t101 + t102 + t103 - t104 + t143)
-        + p.m6 * (t34 - t35 - t101 + t102 + t103 - t104)
-        + p.m4 * (t24 - t25 + t103 - t104);
-    let t328 = t4 * t288;
-    let t329 = t5 * t220;
-    let t330 = t6 * t268;
-    let t331 = p.o4x * t7 * t85;
-    let t332 = p.o3y * t9 * t96;
-    let t333 = p.o3y * t8 * t67;
-    let t334 = p.o3y * t313;
-    let t335 = t253 + t328 + 2.0 * t329 + t330 + t331 + t332 + t333 + t334;
-    let t336 = t95 + t107 + t290 + 2.0 * t291;
-    let t337 = t97 + t248 + t294 + t6 * t336;
-    let t338 = t9 * t337;
-    let t339 = p.o4x * t67 + p.o3y * t6 * t70;
-    let t340 = t310 + t314 + t8 * t339 + p.o3y * t325;
-    let t341 = t4 * t340;
-    let t342 = p.m3 * p.c3x;
-    let t343 = p.o4x * (-p.m4 - p.m5 - p.m6 - p.m7) - t342;
-    let t344 = p.o3y * t343;
-    let t345 = p.m3 * p.c3x * p.c3z;
-    let t346 = t79 - p.i3xz - p.i4xy + t299 + t300 + t301 + t302 + t338 + t341 + t344
-        + t345;
-    let t347 = t79 - p.i3xz - p.i4xy + t299 + t300 + t301 + t302 + t5 * t335 + t338
-        + t341 + t344 + t345;
-    let t348 = t6 * t233;
-    let t349 = t7 * t179;
-    let t350 = p.o5x * t8 * t70;
-    let t351 = p.o5x * t9 * t67;
-    let t352 = t348 - t260 + 2.0 * t349 + t350 + t351;
-    let t353 = t5 * t352;
-    let t354 = t4 * t263;
-    let t355 = p.o3y * t8 * t96;
-    let t356 = p.o3y * t9 * t77;
-    let t357 = t307 + t355 + t356;
-    let t358 = t307 + t353 + t354 + t355 + t356;
-    let t359 = t4 * t273;
-    let t360 = p.o3y * t60 + t108 + t359;
-    let t361 = p.i5xy - p.i4xz - t56 + t92 + t239 + t240;
-    let t362 = t5 * t361;
-    let t363 = p.i3yz + t110 + t113 - t114 + t362;
-    let t364 = p.i3yz + t110 + t113 - t114 + t7 * t358 + t6 * t360 + t362;
-    let t365 = t3 * t364;
-    let t366 = p.i2xy - p.m2 * p.c2x * p.c2y + t2 * t347 + t365;
-    let t367 = t1 * t327 + 2.0 * t0 * t366;
-    let t368 = t265 + t267;
-    let t369 = t6 * t368;
-    let t370 = t253 + t331 + t369;
-    let t371 = t4 * t370;
-    let t372 = t258 + t260;
-    let t373 = t6 * t372;
-    let t374 = p.o5x * t7 * t85;
-    let t375 = p.m7 * (t40 + t41 + t101 + t104 + t115);
-    let t376 = p.m5 * (t27 + t28 + t101 + t104);
-    let t377 = p.m6 * (t35 + t48 + t101 + t104);
-    let t378 = p.m4 * (t25 + t89 + t104);
-    let t379 = t2 * t254;
-    let t380 = t4 * t352;
-    let t381 = t46 - p.i5xz - p.i6xy - t152 + t186 + t188 + t296 + t297 + t9 * t292;
-    let t382 = t5 * t381;
-    let t383 = p.o4x * t8 * t70;
-    let t384 = p.o4x * t9 * t67;
-    let t385 = t383 - t267 + t384;
-    let t386 = t380 - t267 + t382 + t383 + t384;
-    let t387 = t9 * t172;
-    let t388 = t73 - p.i5yz + t74 + t215 + t387;
-    let t389 = t5 * t388;
-    let t390 = p.o4x * t85 + t117 + t389;
-    let t391 = t4 * t361;
-    let t392 = p.i3xy - t93 + t126 + t278 + t7 * t386 + t6 * t390 + t391;
-    let t393 = t3 * t392;
-    let t394 = t379 + 2.0 * t393;
-    let t395 = t4 * t199;
-    let t396 = t5 * t303;
-    let t397 = t6 * t385;
-    let t398 = p.o3y * t9 * t70;
-    let t399 = p.o3y * t8 * t77;
-    let t400 = p.o4x * t316;
-    let t401 = t323 + t395 + 2.0 * t396 + t397 + p.o4x * t7 * t60 + t398 + t399 + t400;
-    let t402 = t68 + t118 + t201 + 2.0 * t202;
-    let t403 = p.o4x * t4 * t70;
-    let t404 = t71 + t403;
-    let t405 = t71 + t205 + t6 * t402 + t403;
-    let t406 = t122 + p.o3y * t6 * t96;
-    let t407 = p.o3y * t7 * t85;
-    let t408 = t225 + t8 * t406 + t407 + p.o3y * (t88 + t251 + t324);
-    let t409 = t342 + p.o4x * (p.m4 + p.m5 + p.m6 + p.m7);
-    let t410 = p.i3xz + p.i4xy - t79 + t211 + t217 + t218 + t219 - t345 + t5 * t401
-        + t9 * t405 + t4 * t408 + p.o3y * t409;
-    let t411 = t1 * t394 + t0 * t410;
-    let t412 = t7 * t177;
-    let t413 = t119 + t6 * t228 + 2.0 * t412;
-    let t414 = t4 * t203;
-    let t415 = t120 + t5 * t413 + t414;
-    let t416 = t121 + t6 * t155 + 2.0 * t7 * t214;
-    let t417 = t5 * t203;
-    let t418 = t122 + t4 * t416 + t417;
-    let t419 = t0 * t2 * t415 + t1 * t418;
-    let t420 = t71 + 2.0 * t205;
-    let t421 = t6 * t232 - t260 + t8 * t420 + 2.0 * t7 * t57;
-    let t422 = t4 * t210;
-    let t423 = t307 + t355;
-    let t424 = t307 + t355 + t5 * t421 + t422;
-    let t425 = t97 + 2.0 * t294;
-    let t426 = t260 + t6 * t165 + t8 * t425 + 2.0 * t7 * t84;
-    let t427 = t5 * t210;
-    let t428 = t265 + t267 + t4 * t426 + t427;
-    let t429 = t9 * t419 + t0 * t2 * t424 + t1 * t428;
-    let t430 = t0 * t2 * t360 + t1 * t275;
-    let t431 = p.m2 * p.c2y * p.c2z - p.i2yz + t2 * t363;
-    let t432 = t93 - p.i2xz - p.i3xy + p.m2 * p.c2x * p.c2z + t131 + t277 - t278;
-    let t433 = p.i5xy - p.i4xz - t56 + t92 + t123 + t239 + t240 + t7 * t352;
-    let t434 = t2 * t335 + t3 * t433;
-    let t435 = t1 * t434 + t0 * t226;
-    let t436 = t111 - p.i4yz + t7 * t263 + t6 * t273;
-    let t437 = p.o3y * t6 * t60;
-    let t438 = p.i3yz + t110 - t114 + t4 * t436 + t7 * t357 + t437;
-    let t439 = t2 * t346 + t3 * t438;
-    let t440 = p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz + t17 + t247 + 2.0 * t371
-        + 2.0 * t373 + 2.0 * t374 + t375 + t376 + t377 + t378;
-    let t441 = t380 + t382;
-    let t442 = 2.0 * t61 + t100 + t167 + 2.0 * t180 + p.o3y * t5 * t85;
-    let t443 = t3 * t442;
-    let t444 = t2 * t441 + t443;
-    let t445 = t332 + t333 + t334 + t397 + t400;
-    let t446 = t6 * t357;
-    let t447 = t311 + t312 + t314 + t446 + p.o3y * t252;
-    let t448 = t136 + 2.0 * t139 + 2.0 * p.m7 * p.c7y * (p.o7x + t30 + t31);
-    let t449 = t351 - t260 + p.o5x * t8 * t195;
-    let t450 = p.o5y * t9 * t195;
-    let t451 = p.o5y * t8 * t77;
-    let t452 = t4 * t445 - p.i4zz - p.i5yy - p.i6zz - p.i7yy + t5 * t447 + t11 * t448
-        + 2.0 * t6 * t449 + 2.0 * t450 + 2.0 * t451
-        + p.m7 * (t143 - t41 - t44 - t101 - t102) + p.m5 * (t94 - t28 - t64 - t101)
-        + p.m6 * (-t34 - t35 - t101 - t102) + p.m4 * (-t24 - t25);
-    let t453 = t3 * t452;
-    let t454 = t117 + t389;
-    let t455 = t126 + t391 + t6 * t454;
-    let t456 = t7 * t444 + t453 + t2 * t455;
-    let t457 = t5 * t261;
-    let t458 = t4 * t381;
-    let t459 = t457 + t458;
-    let t460 = t7 * t459;
-    let t461 = t4 * t388;
-    let t462 = t127 + t461;
-    let t463 = t6 * t462;
-    let t464 = t5 * t276;
-    let t465 = t128 + t460 + t463 + t464;
-    let t466 = t293 + t294;
-    let t467 = t129 + t145 + 2.0 * t154;
-    let t468 = t5 * t467;
-    let t469 = p.o3y * t6 * t67 + t4 * t466 + t468;
-    let t470 = t299 + t300;
-    let t471 = p.i5zz + p.i6yy + p.i7zz + t29 + t116 + t133 + t373 + t374;
-    let t472 = t5 * t471;
-    let t473 = t305 - t307;
-    let t474 = t310 + t9 * t469 + t4 * t470 + t472 + t6 * t473;
-    let t475 = t68 + t118 + t201 + 2.0 * t202 + p.o4x * t5 * t77;
-    let t476 = p.o3y * t4 * t96;
-    let t477 = p.o4x * t5 * t96;
-    let t478 = t207 + t476 + t477;
-    let t479 = t8 * t478;
-    let t480 = p.i5xz + p.i6xy - t46 + p.m5 * p.c5x * (t21 - p.o5y - p.c5z + t22) + t148
-        + t151 + t152 + t9 * t475 + t479;
-    let t481 = p.o3y * t4 * t60;
-    let t482 = p.o4x * t5 * t60;
-    let t483 = p.i5yz - t74 + t90 + t270 + t271 + t481 + t482;
-    let t484 = t7 * t480 + t6 * t483;
-    let t485 = t3 * t484;
-    let t486 = t2 * t474 + t485;
-    let t487 = t204 + t205;
-    let t488 = t5 * t487;
-    let t489 = t4 * t467;
-    let t490 = p.o4x * t6 * t77 + t488 + t489;
-    let t491 = t9 * t490;
-    let t492 = t211 + t217;
-    let t493 = t5 * t492;
-    let t494 = t4 * t471;
-    let t495 = t331 + t369 + t491 + t493 + t494;
-    let t496 = t136 + 2.0 * t139 + p.m7 * p.c7y * (2.0 * p.o7x + t31);
-    let t497 = p.m7 * (t143 - t41 - t44);
-    let t498 = p.m6 * (-t34 - t35);
-    let t499 = t450 - p.i6zz - p.i7yy + t451 + t11 * t496 + t497 + t498;
-    let t500 = t239 + t240;
-    let t501 = t6 * t500;
-    let t502 = t7 * t499 + t501;
-    let t503 = p.o5x * p.c7y * t7;
-    let t504 = p.o7x * p.c7x;
-    let t505 = t168 + 2.0 * t169 + p.m7 * (t503 - t504);
-    let t506 = p.i6xz + p.i7xy + t50 - t51 + t11 * t505 + p.o5x * t7 * t195;
-    let t507 = p.i6yz - t55 + t212 + t213 + p.o5x * t7 * t77;
-    let t508 = t9 * t506 + t8 * t507;
-    let t509 = t5 * t508;
-    let t510 = t332 + t333;
-    let t511 = t4 * t502 + t509 + t7 * t510;
-    let t512 = t9 * t478;
-    let t513 = p.o4x * t5 * t67;
-    let t514 = t95 + t107 + t513;
-    let t515 = t142 - p.i6zz - p.i7yy + t497 + t498 + t512 + t8 * t514;
-    let t516 = p.o3y * t5 * t96;
-    let t517 = t71 + t205 + t403 + t516;
-    let t518 = p.o4x * t4 * t67;
-    let t519 = p.o3y * t5 * t77;
-    let t520 = t119 + t412 + t518 + t519;
-    let t521 = t6 * t515 + t8 * t517 + t9 * t520;
-    let t522 = t3 * t521;
-    let t523 = t2 * t511 + t522;
-    let t524 = t158 + 2.0 * t160 + p.m7 * p.c7y * (-2.0 * p.o7x - t31);
-    let t525 = p.o5y * t9 * t285;
-    let t526 = p.o5y * t8 * t67;
-    let t527 = p.m7 * (t41 + t44 + t163);
-    let t528 = p.i6zz + p.i7yy + t36 + t11 * t524 + t525 + t526 + t527;
-    let t529 = t7 * t528;
-    let t530 = t173 + t178;
-    let t531 = t529 + t6 * t530;
-    let t532 = t5 * t531;
-    let t533 = t4 * t508;
-    let t534 = t222 + t223;
-    let t535 = t7 * t534;
-    let t536 = t532 + t533 + t535;
-    let t537 = p.m7 * (p.o7x * t134 - t40 - t41);
-    let t538 = t537 - p.i7zz;
-    let t539 = t9 * t538;
-    let t540 = t148 + t151;
-    let t541 = t8 * t540;
-    let t542 = p.o5y * p.m7 * t134;
-    let t543 = t539 + t541 + t542;
-    let t544 = t6 * t543;
-    let t545 = p.c7z - t33;
-    let t546 = p.m7 * p.c7y * t545 - p.i7yz;
-    let t547 = p.m7 * p.c7x * t545 - p.i7xz;
-    let t548 = t10 * t546 + t11 * t547;
-    let t549 = t544 + t7 * t548;
-    let t550 = p.o5x * p.m7 * t54;
-    let t551 = t537 - p.i7zz + p.o5x * p.m7 * t7 * t54;
-    let t552 = t186 + t188;
-    let t553 = t9 * t552;
-    let t554 = p.o5x * p.m7 * t134;
-    let t555 = t8 * t551 + t553 + p.o5x * p.m7 * t6 * t134;
-    let t556 = t5 * t555;
-    let t557 = t38 - t39;
-    let t558 = t4 * t549 + t556 + p.o3y * p.m7 * t6 * t557
-        + p.o3y * p.m7 * t7 * t8 * t72;
-    let t559 = t8 * t175 + p.m7 * p.c7x * (p.o5y + t12 - t21 - t22);
-    let t560 = t8 * t187 + p.m7 * p.c7y * (t21 - p.o5y - t12 + t22);
-    let t561 = t10 * t559 + t11 * t560 + t9 * t45;
-    let t562 = p.m7 * p.c7y * t10 * t124 + p.m7 * p.c7x * t11 * t124;
-    let t563 = t212 + t213 + t8 * t562;
-    let t564 = p.m7 * p.c7y * t10 * t130 + p.m7 * p.c7x * t11 * t130;
-    let t565 = t7 * t561 + t6 * t563 + t9 * t564;
-    let t566 = t3 * t565;
-    let t567 = t2 * t558 + t566;
-    let t568 = p.m7 * (t40 + t41 + p.o7x * t557);
-    let t569 = p.i7zz + t568;
-    let t570 = t8 * t552;
-    let t571 = p.o5y * p.m7 * t557;
-    let t572 = t9 * t569 + t570 + t571;
-    let t573 = t33 - p.c7z;
-    let t574 = p.i7yz + p.m7 * p.c7y * t573;
-    let t575 = p.i7xz + p.m7 * p.c7x * t573;
-    let t576 = t10 * t574 + t11 * t575;
-    let t577 = t7 * t576;
-    let t578 = t6 * t572 + t577;
-    let t579 = t5 * t578;
-    let t580 = t4 * t555;
-    let t581 = p.o4x * p.m7 * t6 * t134;
-    let t582 = p.o4x * p.m7 * t8 * t54;
-    let t583 = p.o4x * p.m7 * t7 * t8 * t54;
-    let t584 = t579 + t580 + t581 + t583;
-    let t585 = t289 + 2.0 * t304 + 2.0 * t311 + 2.0 * t312 + 2.0 * t314;
-    let t586 = t61 + t100 + t167 + 2.0 * t180;
-    let t587 = t119 + t518;
-    let t588 = t185 + 2.0 * t190 + 2.0 * t6 * t587;
-    let t589 = t8 * t404 + p.m5 * p.c5x * (-p.o5x - t19);
-    let t590 = p.i3xx - p.i3yy + p.i4xx - p.i4zz + p.i5xx - p.i5yy + p.i6xx - p.i6zz
-        + p.i7xx - p.i7yy + p.m3 * (t15 - t16) + 2.0 * t230 + t5 * t585 + 2.0 * t7 * t586
-        + t9 * t588 + 2.0 * t6 * t589 + 2.0 * p.o4x * t4 * t316
-        + p.m7 * (t40 - t41 - t101 - t104 + t143) + p.m5 * (t27 - t28 - t101 - t104)
-        + p.m6 * (t48 - t35 - t101 - t104) + p.m4 * (t89 - t25 - t104);
-    let t591 = t2 * t392;
-    let t592 = t3 * t590 + 2.0 * t591;
-    let t593 = p.o3y * t5 * t60;
-    let t594 = 2.0 * t86 + 2.0 * t87 + t234 + 2.0 * t242 + 2.0 * t593;
-    let t595 = t253 + t323 + t330 + t398 + t399;
-    let t596 = t222 + t223 + t225 + t309 + t317;
-    let t597 = t158 + 2.0 * t160 + 2.0 * p.m7 * p.c7y * (-p.o7x - t30 - t31);
-    let t598 = t11 * t597;
-    let t599 = t259 + t260 + p.o5x * t8 * t285;
-    let t600 = t6 * t599;
-    let t601 = t2 * t364;
-    let t602 = t262 + t264;
-    let t603 = t2 * t442;
-    let t604 = t3 * t602 + t603;
-    let t605 = t2 * t452;
-    let t606 = t91 + t274;
-    let t607 = t131 + t277 + t6 * t606;
-    let t608 = t4 * t487;
-    let t609 = t132 + t185 + 2.0 * t190;
-    let t610 = p.o3y * t6 * t77 + t608 + t5 * t609;
-    let t611 = t4 * t492;
-    let t612 = t350 - t260;
-    let t613 = p.m5 * (-t27 - t28) - p.i5zz - p.i6yy - p.i7zz + p.m6 * (-t35 - t48)
-        + t6 * t612 + p.o5x * t7 * t60
-        + p.m7 * (p.o7x * (2.0 * t39 - p.o7x - 2.0 * t38) - t40 - t41);
-    let t614 = t407 + t9 * t610 + t611 + t5 * t613 + t6 * t423;
-    let t615 = t2 * t484;
-    let t616 = t2 * t521;
-    let t617 = t4 * t531;
-    let t618 = t235 + 2.0 * t236 + p.m7 * (t504 - t503);
-    let t619 = t51 - p.i6xz - p.i7xy + t83 + t11 * t618 + p.o5x * t7 * t285;
-    let t620 = p.o5x * t7 * t67;
-    let t621 = t55 - p.i6yz + t174 + t176 + t620;
-    let t622 = t9 * t619 + t8 * t621;
-    let t623 = t398 + t399;
-    let t624 = t617 + t5 * t622 + t7 * t623;
-    let t625 = t4 * t578;
-    let t626 = p.o5x * p.m7 * t72;
-    let t627 = p.i7zz + t568 + p.o5x * p.m7 * t7 * t72;
-    let t628 = t9 * t540;
-    let t629 = p.o5x * p.m7 * t557;
-    let t630 = p.o5x * p.m7 * t6 * t557;
-    let t631 = t8 * t627 + t628 + t630;
-    let t632 = p.o3y * p.m7 * t6 * t134;
-    let t633 = p.o3y * p.m7 * t8 * t54;
-    let t634 = p.o3y * p.m7 * t7 * t8 * t54;
-    let t635 = t625 + t5 * t631 + t632 + t634;
-    let t636 = t2 * t565;
-    let t637 = t6 * t528;
-    let t638 = t7 * t500;
-    let t639 = t7 * t543;
-    let t640 = t6 * t576;
-    let t641 = t8 * t538;
-    let t642 = t0 * t367;
-    let t643 = t1 * (t0 * t327 - 2.0 * t1 * t366);
-    let t644 = t1 * (t2 * t280 + t3 * (t379 - 2.0 * t3 * t279))
-        + 2.0 * t0 * (t601 - t3 * t347);
-    let t645 = t4 * t226;
-    let t646 = t395 - 2.0 * t329;
-    let t647 = t5 * t646;
-    let t648 = p.o4x * t5 * t6 * t9 * t77;
-    let t649 = p.o4x * p.m5 * p.c5x * t5;
-    let t650 = t645 + t647 - 2.0 * t648 - 2.0 * p.o4x * t5 * t7 * t85
-        + 2.0 * t6 * (-p.o4x * t5 * t8 * t96 - t649) - 2.0 * p.o4x * t5 * t252;
-    let t651 = t354 - t457;
-    let t652 = t359 - t127;
-    let t653 = t6 * t652;
-    let t654 = t5 * (t328 - 2.0 * t396);
-    let t655 = p.o4x * t5 * t7 * t60;
-    let t656 = 2.0 * t221 - t289;
-    let t657 = t9 * (-t477 - p.o3y * t5 * t6 * t67);
-    let t658 = t5 * t340;
-    let t659 = t117 - t274;
-    let t660 = t391 - t131 + t7 * (t380 - t264) + t6 * t659;
-    let t661 = t1
-        * (t1
-            * (t3 * (t3 * t650 + 2.0 * t2 * (t113 - t464 + t7 * t651 + t653))
-                + 2.0 * t4 * t318 + 2.0 * t654 - 2.0 * t655 - 2.0 * t5 * t9 * t320
-                - 2.0 * t5 * t326)
-            + 2.0 * t0 * (t2 * (t4 * t335 + t5 * t656 + t657 - t658) + t3 * t660));
-    let t662 = t5 * t370;
-    let t663 = p.o5x * p.m5 * p.c5x * t7;
-    let t664 = t256 - 2.0 * t349;
-    let t665 = t7 * t664;
-    let t666 = p.o5x * p.m7 * p.c7y * t7 * t8 * t11;
-    let t667 = p.o5x * t7 * t8 * t195;
-    let t668 = 2.0 * t663 + t6 * t181 + t665 - 2.0 * p.o5x * t7 * t9 * t67 - 2.0 * t666
-        - 2.0 * t667;
-    let t669 = t6 * t172;
-    let t670 = t669 - t7 * t203;
-    let t671 = t7 * t210;
-    let t672 = t6 * t216;
-    let t673 = t9 * t670 - t671 + t672;
-    let t674 = t5 * t668 + 2.0 * t4 * t673;
-    let t675 = t5 * t674;
-    let t676 = t7 * t9 * t245;
-    let t677 = t7 * (t348 - 2.0 * t257);
-    let t678 = t675 - 2.0 * t676 + 2.0 * t6 * t243 + 2.0 * t677 - 2.0 * t7 * t250;
-    let t679 = 2.0 * t242 - t167;
-    let t680 = t6 * t281;
-    let t681 = 2.0 * t666 - 2.0 * t663 + t677 + t680 - 2.0 * p.o5x * t7 * t9 * t77
-        - 2.0 * p.o5x * t7 * t8 * t285;
-    let t682 = t5 * t681;
-    let t683 = t6 * t238;
-    let t684 = t683 - t7 * t292;
-    let t685 = t7 * t298;
-    let t686 = t6 * t272;
-    let t687 = t9 * t684 - t685 + t686;
-    let t688 = t4 * t687;
-    let t689 = p.o4x * t6 * t85;
-    let t690 = t4 * t681 + 2.0 * t5 * t673 - t7 * t268 + t689;
-    let t691 = t9 * (t683 - t7 * t336);
-    let t692 = p.o3y * p.m5 * p.c5x * t7;
-    let t693 = t4 * (t437 - p.o3y * t7 * t8 * t70 + t692);
-    let t694 = 2.0 * t180 - t234;
-    let t695 = t6 * t358 + t5 * t7 * t694 - t7 * t360;
-    let t696 = t1
-        * (t1
-            * (2.0 * t663 + t665 - 2.0 * t666 - 2.0 * t667
-                + t3 * (t3 * t678 + 2.0 * t2 * (t6 * t269 + t4 * t7 * t679 - t7 * t275))
-                + 2.0 * t5 * (t437 + t682 + 2.0 * t688 - t7 * t308) + t6 * t319
-                + 2.0 * t9 * (-t620 - p.o4x * t4 * t7 * t67)
-                + 2.0 * t4 * (p.o4x * p.m5 * p.c5x * t7 - p.o4x * t7 * t8 * t70))
-            + 2.0 * t0 * (t2 * (t686 - t685 + t5 * t690 + t691 + t693) + t3 * t695));
-    let t697 = t7 * t368;
-    let t698 = t4 * (t689 - t697);
-    let t699 = t7 * t372;
-    let t700 = t8 * t155;
-    let t701 = t201 - 2.0 * t291;
-    let t702 = t9 * t701;
-    let t703 = t700 + t702;
-    let t704 = t271 - t387;
-    let t705 = t6 * t704;
-    let t706 = t7 * t703 + 2.0 * t705;
-    let t707 = t7 * t706;
-    let t708 = t290 - 2.0 * t202;
-    let t709 = t9 * t708;
-    let t710 = p.o5x * p.m7 * p.c7y * t6 * t9 * t11;
-    let t711 = t9 * t197;
-    let t712 = t707 + 2.0 * t8 * t192 + 2.0 * t709 - 2.0 * t710 - 2.0 * t711;
-    let t713 = 2.0 * t190 - t145;
-    let t714 = t6 * t9 * t713;
-    let t715 = p.o5y * t6 * t9 * t70;
-    let t716 = t7 * t9 * t214;
-    let t717 = t8 * t206 - t259 + t714 - t715 - t716;
-    let t718 = 2.0 * t383 - 2.0 * t266 + t5 * t712 + 2.0 * t4 * t717;
-    let t719 = t5 * t718;
-    let t720 = t8 * t246;
-    let t721 = t709 + t8 * t228;
-    let t722 = t215 - t270;
-    let t723 = t6 * t722;
-    let t724 = t7 * (t7 * t721 + 2.0 * t723);
-    let t725 = t702 + t719 + t720 + 2.0 * t724 - 2.0 * t6 * t9 * t249;
-    let t726 = t7 * t722;
-    let t727 = p.o5x * t9 * t96;
-    let t728 = t218 + t6 * t703 + 2.0 * t726 - t727;
-    let t729 = t4 * t728;
-    let t730 = t9 * t713;
-    let t731 = t8 * t203 - p.o5y * t9 * t70 + t730;
-    let t732 = t5 * t731;
-    let t733 = t239 - t178;
-    let t734 = t5 * t6 * t733;
-    let t735 = t4 * t704;
-    let t736 = 2.0 * t702 + 2.0 * t710 + t724 + 2.0 * t8 * t283 - 2.0 * t9 * t287;
-    let t737 = t5 * t736;
-    let t738 = 2.0 * t154 - t185;
-    let t739 = t6 * t9 * t738;
-    let t740 = p.o5y * t6 * t9 * t96;
-    let t741 = t7 * t9 * t177;
-    let t742 = t8 * t295 - t351 + t739 - t740 - t741;
-    let t743 = t4 * t742;
-    let t744 = t6 * (t333 - t398);
-    let t745 = t6 * (t223 - t311);
-    let t746 = t355 - t306 + t4 * t736 + 2.0 * t5 * t717 + t745;
-    let t747 = t8 * t337;
-    let t748 = t4 * t9 * t339;
-    let t749 = t301 + t6 * t721 + 2.0 * t7 * t704 - p.o5x * t9 * t70;
-    let t750 = t7 * (t399 - t332 + t5 * t749 + t4 * t731) + t4 * t6 * t733 + t5 * t722;
-    let t751 = t1
-        * (t1
-            * (t707 + 2.0 * t709 - 2.0 * t710 - 2.0 * t711
-                + t3
-                    * (t3 * t725
-                        + 2.0 * t2 * (t7 * (t223 - t311 + t729 + t732) + t734 + t735))
-                + 2.0 * t5 * (t265 - t384 + t737 + 2.0 * t743 + t744) + 2.0 * t8 * t321
-                - 2.0 * t4 * t9 * t322)
-            + 2.0 * t0
-                * (t2 * (t739 - t351 - t740 - t741 + t5 * t746 + t747 - t748)
-                    + t3 * t750));
-    let t752 = p.o4x * t6 * t9 * t96;
-    let t753 = p.o4x * t4 * t6 * t9 * t96;
-    let t754 = p.o5x * t6 * t9 * t96;
-    let t755 = t10 * t141;
-    let t756 = t11 * (t235 - 2.0 * t169);
-    let t757 = p.o7x * p.m7 * p.c7x * t11;
-    let t758 = t755 + t756 + 2.0 * t757;
-    let t759 = t9 * t758;
-    let t760 = t174 - t213;
-    let t761 = t8 * t760;
-    let t762 = t759 + 2.0 * t761;
-    let t763 = t9 * t762;
-    let t764 = t10 * t161;
-    let t765 = t11 * (t168 - 2.0 * t236);
-    let t766 = t763 - 2.0 * t757 + 2.0 * t764 + 2.0 * t765;
-    let t767 = t7 * t766;
-    let t768 = t11 * (2.0 * t139 - t158);
-    let t769 = t43 + t10 * t171 + t768;
-    let t770 = t186 - t151;
-    let t771 = t8 * t769 + t9 * t770;
-    let t772 = t6 * t771;
-    let t773 = t10 * t182;
-    let t774 = t765 - 2.0 * t757 + t773;
-    let t775 = t9 * t774;
-    let t776 = t212 - t176;
-    let t777 = t8 * t776;
-    let t778 = p.o5y * p.m7 * t54;
-    let t779 = t10 * t193;
-    let t780 = p.o5x * p.m7 * p.c7x * t6 * t8 * t11;
-    let t781 = t756 + 2.0 * t757 + t7 * (2.0 * t554 + t767 + 2.0 * t772)
-        + 2.0 * t9 * (t775 + 2.0 * t777 + t778) + t779 + 2.0 * t780;
-    let t782 = t9 * t776;
-    let t783 = t8 * t758 + 2.0 * t782;
-    let t784 = t6 * t783;
-    let t785 = t7 * t769;
-    let t786 = p.o5y * p.m7 * t8 * t72;
-    let t787 = t174 - t213 + t786;
-    let t788 = t6 * t787;
-    let t789 = t148 - t188;
-    let t790 = t8 * t789;
-    let t791 = t7 * (t542 + t790);
-    let t792 = t9 * (t626 + t784 + t785) + t788 + t791;
-    let t793 = p.o4x * p.m7 * t9 * t72;
-    let t794 = t5 * t781 + 2.0 * t4 * t792 + 2.0 * t793;
-    let t795 = t5 * t794;
-    let t796 = p.o4x * p.m7 * t4 * t557;
-    let t797 = t775 + 2.0 * t777;
-    let t798 = t9 * t797;
-    let t799 = t10 * t229;
-    let t800 = 2.0 * t756 + 2.0 * t757 + t798 + 2.0 * t799;
-    let t801 = t7 * t800;
-    let t802 = t11 * (2.0 * t160 - t136);
-    let t803 = t10 * t237 - t43 + t802;
-    let t804 = t8 * t803;
-    let t805 = t9 * t789;
-    let t806 = t804 + t805;
-    let t807 = t6 * t806;
-    let t808 = p.o4x * p.m7 * t4 * t54;
-    let t809 = t763 - 2.0 * t757 + 2.0 * t764 + 2.0 * t765 + t795
-        + 2.0 * t7 * (t629 + t796 + t801 + 2.0 * t807) + 2.0 * t6 * t8 * (t550 + t808);
-    let t810 = t7 * t806;
-    let t811 = p.o5x * p.m7 * t8 * t54;
-    let t812 = t6 * t766 + 2.0 * t810 + t811;
-    let t813 = t4 * t812;
-    let t814 = t9 * t783;
-    let t815 = t174 - t213 + t786 + t814;
-    let t816 = t5 * t815;
-    let t817 = p.o5x * p.m7 * t4 * t134;
-    let t818 = t9 * t803;
-    let t819 = t8 * t770;
-    let t820 = t571 + t818 + t819;
-    let t821 = t5 * t820;
-    let t822 = p.o4x * p.m7 * t134 + t817 + t821;
-    let t823 = t4 * t771;
-    let t824 = t7 * (2.0 * t629 + t801 + 2.0 * t807);
-    let t825 = p.o5y * p.m7 * t72;
-    let t826 = t765 - 2.0 * t757 - 2.0 * t780 + t824
-        + 2.0 * t9 * (t759 + 2.0 * t761 + t825) + t10 * t284;
-    let t827 = t5 * t826;
-    let t828 = t9 * t760;
-    let t829 = t8 * t774 + 2.0 * t828;
-    let t830 = t6 * t829;
-    let t831 = t7 * t803;
-    let t832 = p.o5y * p.m7 * t8 * t54;
-    let t833 = t6 * (t212 - t176 + t832);
-    let t834 = t7 * (t571 + t819);
-    let t835 = t9 * (t550 + t830 + t831) + t833 + t834;
-    let t836 = t4 * t835;
-    let t837 = p.o3y * p.m7 * t6 * t8 * t72;
-    let t838 = p.o3y * p.m7 * t7 * t134;
-    let t839 = p.o4x * p.m7 * t9 * t54;
-    let t840 = p.o4x * p.m7 * t4 * t134;
-    let t841 = p.o4x * p.m7 * t6 * t8 * t72;
-    let t842 = p.o4x * p.m7 * t6 * t8 * t54;
-    let t843 = p.o4x * p.m7 * t7 * t557;
-    let t844 = p.o3y * p.m7 * t9 * t54;
-    let t845 = t4 * t826 + 2.0 * t5 * t792 + t842 + t843 + t844;
-    let t846 = t9 * (t550 + t808 + t830 + t831);
-    let t847 = t4 * (t837 + t838);
-    let t848 = t6 * t800 + 2.0 * t7 * t771 + p.o5x * p.m7 * t8 * t72;
-    let t849 = p.o3y * p.m7 * t134 + p.o5x * p.m7 * t5 * t557 + t4 * t820;
-    let t850 = t7 * (t633 + t5 * t848 + t4 * t815) + t6 * t849 + t5 * t806;
-    let t851 = t1
-        * (t1
-            * (t756 + 2.0 * t757 + t779 + 2.0 * t780
-                + t3
-                    * (t3 * t809
-                        + 2.0 * t2 * (t7 * (t582 + t813 + t816) + t6 * t822 + t823))
-                + 2.0 * t5 * (t827 + 2.0 * t836 + t837 + t838 + t839)
-                + t7 * (2.0 * t554 + t767 + 2.0 * t772 + 2.0 * t840)
-                + 2.0 * t9 * (t775 + 2.0 * t777 + t778 + p.o3y * p.m7 * t4 * t72)
-                + 2.0 * p.o4x * p.m7 * t4 * t6 * t8 * t72)
-            + 2.0 * t0 * (t2 * (t833 + t834 + t5 * t845 + t846 + t847) + t3 * t850));
-    let t852 = t4 * (t842 + t843);
-    let t853 = p.o5x * p.m7 * t6 * t8 * t54;
-    let t854 = p.o5x * p.m7 * t7 * t557;
-    let t855 = p.o7x * p.m7 * (-2.0 * t52 - 2.0 * t53);
-    let t856 = t2 * t411;
-    let t857 = t1 * t3 * (2.0 * t591 - t255);
-    let t858 = t7 * (-t0 * t3 * t9 * t415 - t0 * t3 * t424);
-    let t859 = t0 * t3 * t6 * t360;
-    let t860 = t0 * t3 * t363;
-    let t861 = t458 - t353;
-    let t862 = t6 * (t461 - t108);
-    let t863 = t128 - t362 + t7 * t861 + t862;
-    let t864 = p.o4x * t5 * t70;
-    let t865 = t4 * t401 + t5 * (2.0 * t304 - t200)
-        + t9 * (-p.o3y * t5 * t6 * t77 - t864) - t5 * t408;
-    let t866 = t3 * (t1 * (t2 * t650 + 2.0 * t3 * t863) + t0 * t865);
-    let t867 = t7
-        * (t9 * (t0 * t2 * (t4 * t413 - t417) + t1 * (t414 - t5 * t416))
-            + t0 * t2 * (t4 * t421 - t427) + t1 * (t422 - t5 * t426));
-    let t868 = t6 * (t0 * t2 * t659 + t1 * t652);
-    let t869 = t0 * t2 * (t391 - t131);
-    let t870 = t1 * (t113 - t464);
-    let t871 = t6 * t386 + t4 * t7 * t694 - t7 * t390;
-    let t872 = p.o3y * t6 * t85;
-    let t873 = t672 - t671
-        + t5 * (t4 * t668 + 2.0 * t5 * t687 - t7 * t385 + p.o4x * t6 * t60)
-        + t9 * (t669 - t7 * t402) + t4 * (t872 - t692 - p.o3y * t7 * t8 * t96);
-    let t874 = t3 * (t1 * (t2 * t678 + 2.0 * t3 * t871) + t0 * t873);
-    let t875 = t6 * t429;
-    let t876 = t6 * t8 * t172;
-    let t877 = t7
-        * (t9
-            * (t0 * t2 * t5 * (2.0 * t6 * t177 - t7 * t228)
-                + t1 * t4 * (2.0 * t6 * t214 - t7 * t155))
-            + t0 * t2 * t5 * (2.0 * t876 - t7 * t232 + 2.0 * t6 * t57)
-            + t1 * t4 * (2.0 * t6 * t8 * t238 - t7 * t165 + 2.0 * t6 * t84));
-    let t878 = t7 * t430;
-    let t879 = t4 * t749;
-    let t880 = t8 * t292 - p.o5y * t9 * t96 + t9 * t738;
-    let t881 = t5 * t880;
-    let t882 = t173 - t240;
-    let t883 = t5 * t6 * t882;
-    let t884 = t4 * t722;
-    let t885 = t7 * (t312 - t222 + t879 + t881) + t883 + t884;
-    let t886 = t6 * (t312 - t222);
-    let t887 = t714 - t259 - t715 - t716
-        + t5 * (t305 - t356 + t4 * t712 + 2.0 * t5 * t742 + t886) + t8 * t405
-        - t4 * t9 * t406;
-    let t888 = t3 * (t1 * (t2 * t725 + 2.0 * t3 * t885) + t0 * t887);
-    let t889 = t7
-        * (t8 * t419
-            + t9
-                * (t0 * t2 * (t5 * t6 * t708 + t4 * t713)
-                    + t1 * (t4 * t6 * t701 + t5 * t713))
-            + t0 * t2 * (-t332 - t5 * t9 * t420 - p.o5y * t4 * t9 * t70)
-            + t1 * (-t311 - t4 * t9 * t425 - p.o5y * t5 * t9 * t70));
-    let t890 = t6 * (t0 * t2 * t4 * t733 + t1 * t5 * t733);
-    let t891 = t0 * t2 * t5 * t722;
-    let t892 = t1 * t4 * t704;
-    let t893 = t4 * t848;
-    let t894 = t212 - t176 + t832 + t9 * t829;
-    let t895 = t5 * t894;
-    let t896 = p.o5x * p.m7 * t4 * t557;
-    let t897 = t9 * t769;
-    let t898 = t542 + t790 + t897;
-    let t899 = t5 * t898;
-    let t900 = t4 * t806;
-    let t901 = t7 * (t893 + t895 + p.o4x * p.m7 * t8 * t72)
-        + t6 * (p.o4x * p.m7 * t557 + t896 + t899) + t900;
-    let t902 = p.o4x * p.m7 * t7 * t134;
-    let t903 = p.o3y * p.m7 * t9 * t72;
-    let t904 = p.o4x * p.m7 * t4 * t72;
-    let t905 = p.o3y * p.m7 * t6 * t8 * t54;
-    let t906 = p.o3y * p.m7 * t7 * t557;
-    let t907 = t788 + t791 + t5 * (t841 + t4 * t781 + 2.0 * t5 * t835 + t902 + t903)
-        + t9 * (t626 + t784 + t785 + t904) + t4 * (t905 + t906);
-    let t908 = t3 * (t1 * (t2 * t809 + 2.0 * t3 * t901) + t0 * t907);
-    let t909 = t7
-        * (t9
-            * (t0 * t2 * (t5 * (t6 * t797 + 2.0 * t7 * t770) + t4 * t783)
-                + t1 * (t4 * (t6 * t762 + 2.0 * t7 * t789) + t5 * t783))
-            + t0 * t2
-                * (t633
-                    + t5
-                        * (t6 * (2.0 * t756 + 2.0 * t757 + 2.0 * t799)
-                            + t8 * (t626 + 2.0 * t785)) + t4 * t787)
-            + t1
-                * (t582
-                    + t4
-                        * (t6 * (2.0 * t764 - 2.0 * t757 + 2.0 * t765)
-                            + t8 * (t550 + 2.0 * t831)) + t5 * t787));
-    let t910 = t6 * (t0 * t2 * t849 + t1 * t822);
-    let t911 = t0 * t2 * t5 * t806;
-    let t912 = t1 * t4 * t771;
-    let t913 = t5 * (t0 * t434 - t1 * t226);
-    let t914 = t0 * t439;
-    let t915 = t1 * t440;
-    let t916 = t4 * t435;
-    let t917 = t5 * (t1 * t2 * t656 + t0 * t646);
-    let t918 = t1 * (t2 * (t657 - t658) - t3 * t5 * t436);
-    let t919 = t0 * (-2.0 * t648 - 2.0 * t662);
-    let t920 = t5 * (t1 * (t2 * t690 + t3 * (t6 * t352 - t374 + t7 * t694)) + t0 * t674);
-    let t921 = t1
-        * (t2 * (t686 - t685 + t691 + t693)
-            + t3 * (t446 - t310 + t4 * (t6 * t263 - t7 * t273)));
-    let t922 = t0 * (2.0 * t123 - 2.0 * t676 + 2.0 * t698 - 2.0 * t699);
-    let t923 = t5 * (t1 * (t2 * t746 + t3 * (t215 - t270 + t7 * t749)) + t0 * t718);
-    let t924 = t6 * t733;
-    let t925 = t399 - t332;
-    let t926 = t1
-        * (t2 * (t739 - t351 - t740 - t741 + t747 - t748)
-            + t3 * (t4 * (t7 * t731 + t924) + t7 * t925));
-    let t927 = t0 * (t702 + t720 - 2.0 * t753 - 2.0 * t754);
-    let t928 = t5
-        * (t1 * (t2 * t845 + t3 * (t630 + t804 + t805 + t7 * t848)) + t0 * t794);
-    let t929 = t1
-        * (t2 * (t833 + t834 + t846 + t847)
-            + t3 * (t632 + t634 + t4 * (t7 * t815 + t6 * t820)));
-    let t930 = t0 * (t763 + 2.0 * t852 + 2.0 * t853 + 2.0 * t854 + t855);
-    let t931 = t0 * t456;
-    let t932 = t1 * t465;
-    let t933 = t1 * (t605 + t7 * (t603 - t3 * t441) - t3 * t455);
-    let t934 = p.o3y * t4 * t85 - t482;
-    let t935 = t4 * t447 - t5 * t445;
-    let t936 = t277 - t126 + t7 * (t262 - t382) + t6 * (t91 - t389);
-    let t937 = -2.0 * t666 - t4 * t7 * t385 - t5 * t7 * t357 - 2.0 * t7 * t449;
-    let t938 = t1
-        * (t6 * t444 + t7 * (t2 * t4 * t694 + t3 * t664) + t3 * t937 - t2 * t7 * t454);
-    let t939 = t6 * t459;
-    let t940 = t5 * t7 * t679;
-    let t941 = t7 * t462;
-    let t942 = t0 * (t939 + t940 - t941);
-    let t943 = p.o5y * t8 * t195;
-    let t944 = p.o5y * t9 * t77;
-    let t945 = t4 * (t355 - t306 + t886) + t5 * (t265 - t384 + t6 * t925)
-        + 2.0 * p.m7 * p.c7y * t11 * (t33 - t32) + 2.0 * t6 * (t301 - p.o5x * t9 * t195)
-        + 2.0 * t943 - 2.0 * t944;
-    let t946 = t1
-        * (t7 * (t2 * (t879 + t881) + t3 * t706) + t3 * t945 + t2 * (t883 + t884));
-    let t947 = t7 * (t5 * t728 + t4 * t880);
-    let t948 = t4 * t6 * t882;
-    let t949 = t5 * t704;
-    let t950 = t0 * (t947 + t948 + t949);
-    let t951 = 2.0 * t554 + t767 + 2.0 * t772 + t840 + p.o3y * p.m7 * t5 * t557;
-    let t952 = p.o5y * p.m7 * p.c7x * t9 * t11;
-    let t953 = t756 + 2.0 * t757 + 2.0 * t780 + t4 * (t841 + t844) + t5 * (t839 + t905)
-        + t10 * t448 + 2.0 * t952;
-    let t954 = t1
-        * (t7 * (t2 * (t893 + t895) + t3 * t951) + t3 * t953
-            + t2 * (t900 + t6 * (t896 + t899)));
-    let t955 = t7 * (t5 * t812 + t4 * t894);
-    let t956 = t6 * (p.o5x * p.m7 * t5 * t134 + t4 * t898);
-    let t957 = t5 * t771;
-    let t958 = t0 * (t955 + t956 + t957);
-    let t959 = t0 * t486;
-    let t960 = t1 * t495;
-    let t961 = t1 * (t615 - t3 * t474);
-    let t962 = t248 - t516;
-    let t963 = t7 * (p.m5 * p.c5x * t20 + t9 * (t244 - t519) + t8 * t962)
-        + t6 * (t100 - t593);
-    let t964 = t1 * (t2 * (t494 + t9 * (t489 - t5 * t466) - t5 * t470) + t3 * t963);
-    let t965 = t9 * (t608 - t468);
-    let t966 = t0 * (t611 - t472 + t965);
-    let t967 = t123 - t699;
-    let t968 = t6 * t480 - t7 * t483;
-    let t969 = t672 - t671;
-    let t970 = t689 - t697 + t9 * (t5 * t670 - p.o4x * t7 * t77 - p.o5x * t4 * t7 * t77)
-        + t5 * t969 + t4 * t967;
-    let t971 = t924 + t7 * (t730 - t512 + t8 * t475);
-    let t972 = t1
-        * (t2
-            * (t8 * t469 + t9 * (t4 * t6 * t738 + t5 * t701) + t4 * (-t740 - t741)
-                - p.o5x * t5 * t6 * t9 * t96 - p.o3y * t6 * t9 * t70) + t3 * t971);
-    let t973 = t8 * t490;
-    let t974 = t9 * (t5 * t6 * t713 + t4 * t701);
-    let t975 = -t715 - t716;
-    let t976 = t5 * t975;
-    let t977 = p.o5x * t4 * t6 * t9 * t96;
-    let t978 = t0 * (t973 - t752 + t974 + t976 - t977);
-    let t979 = t853 + t854 + t855;
-    let t980 = t825 + p.o3y * p.m7 * t4 * t54 + p.o4x * p.m7 * t5 * t54;
-    let t981 = t7 * (t174 - t213 + t814 + t8 * t980)
-        + t6
-            * (t571 + t818 + t819 + p.o3y * p.m7 * t4 * t134 + p.o4x * p.m7 * t5 * t134);
-    let t982 = t1
-        * (t2
-            * (t837 + t838 + t9 * (t4 * (t830 + t831) + t5 * t762) + t4 * (t833 + t834)
-                + t5 * t979) + t3 * t981);
-    let t983 = t784 + t785;
-    let t984 = t9 * (t5 * t983 + t4 * t762);
-    let t985 = t788 + t791;
-    let t986 = t5 * t985;
-    let t987 = t4 * t979;
-    let t988 = t0 * (t842 + t843 + t984 + t986 + t987);
-    let t989 = t0 * t523;
-    let t990 = t1 * t536;
-    let t991 = t1 * (t616 - t3 * t511);
-    let t992 = t6 * (t9 * t962 + t8 * (t518 - p.o3y * t5 * t67)) + t8 * (t476 - t864)
-        + t9 * (t118 - t513);
-    let t993 = t1 * (t2 * (t533 - t5 * t502) + t3 * t992);
-    let t994 = t0 * (t617 - t509);
-    let t995 = p.o5x * p.m7 * p.c7y * t6 * t11;
-    let t996 = t9 * (t196 + t995) + p.o5x * t6 * t8 * t77;
-    let t997 = t876 - t7 * t515 + t6 * t9 * t177;
-    let t998 = t1 * (t2 * (t4 * (t6 * t499 - t638) + t5 * t996 + t6 * t510) + t3 * t997);
-    let t999 = t637 - t7 * t530;
-    let t1000 = t5 * t999;
-    let t1001 = t4 * t996;
-    let t1002 = t6 * t534;
-    let t1003 = t0 * (t1000 + t1001 + t1002);
-    let t1004 = p.o5y * p.m7 * p.c7y * t8 * t11;
-    let t1005 = t8 * t506 - t9 * t507;
-    let t1006 = t6 * (t479 - t9 * t514) - t9 * t517 + t8 * t520;
-    let t1007 = p.o5y * t8 * t285;
-    let t1008 = p.o5y * t9 * t67;
-    let t1009 = t1007 - t1004 - t1008;
-    let t1010 = t705 + t7 * t1009;
-    let t1011 = t5 * t1010 + t4 * t1005 + t7 * (t383 - t266);
-    let t1012 = p.o5x * p.m7 * p.c7x * t7 * t11;
-    let t1013 = t790 + t9 * (t43 + t768 + t10 * t505 + t1012);
-    let t1014 = p.o3y * p.m7 * t7 * t9 * t54;
-    let t1015 = t6 * (t755 + t756 + 2.0 * t757 + t9 * t980)
-        + t8 * (t626 + t785 + t904 + p.o3y * p.m7 * t5 * t54) + t7 * t9 * t770;
-    let t1016 = t1
-        * (t2
-            * (t4 * (t807 + t7 * (t756 + 2.0 * t757 + t952 + t10 * t496)) + t5 * t1013
-                + t1014) + t3 * t1015);
-    let t1017 = t765 - 2.0 * t757 - t952 + t10 * t524;
-    let t1018 = t772 + t7 * t1017;
-    let t1019 = t5 * t1018;
-    let t1020 = t4 * t1013;
-    let t1021 = p.o4x * p.m7 * t7 * t9 * t72;
-    let t1022 = t0 * (t1019 + t1020 + t1021);
-    let t1023 = t0 * t567;
-    let t1024 = t1 * t584;
-    let t1025 = t1 * (t636 - t3 * t558);
-    let t1026 = t7 * (p.m7 * p.c7x * t10 * (t18 - t19) + p.m7 * p.c7y * t11 * t20)
-        + t6 * t8 * (p.m7 * p.c7y * t10 * t20 + p.m7 * p.c7x * t11 * t20)
-        + t9 * (p.m7 * p.c7y * t10 * t23 + p.m7 * p.c7x * t11 * t23);
-    let t1027 = t1 * (t2 * (t580 - t5 * t549) + t3 * t1026);
-    let t1028 = t0 * (t625 - t556);
-    let t1029 = p.o5x * p.m7 * t7 * t134;
-    let t1030 = t853 - t1029;
-    let t1031 = t6 * t561 - t7 * t563;
-    let t1032 = t1
-        * (t2 * (t837 - t906 + t4 * (t6 * t548 - t639) + t5 * t1030) + t3 * t1031);
-    let t1033 = t640 - t7 * t572;
-    let t1034 = t5 * t1033;
-    let t1035 = t4 * t1030;
-    let t1036 = t0 * (t842 - t902 + t1034 + t1035);
-    let t1037 = t641 - t628;
-    let t1038 = p.o5y * p.m7 * p.c7y * t9 * t10;
-    let t1039 = t570 - t9 * t551;
-    let t1040 = p.o3y * p.m7 * t7 * t9 * t72;
-    let t1041 = t7
-        * (t10 * (p.o7x * p.m7 * p.c7x * t8 - t9 * t175)
-            + t11 * (-t9 * t187 - p.o7x * p.m7 * p.c7y * t8) + t8 * t45) - t6 * t9 * t562
-        + t8 * t564;
-    let t1042 = t1
-        * (t2 * (t4 * (t6 * t1037 + t7 * (t952 + t1038)) + t5 * t1039 - t1040)
-            + t3 * t1041);
-    let t1043 = -t952 - t1038;
-    let t1044 = t6 * (t8 * t569 - t553) + t7 * t1043;
-    let t1045 = t5 * t1044;
-    let t1046 = t4 * t1039;
-    let t1047 = p.o4x * p.m7 * t7 * t9 * t54;
-    let t1048 = t0 * (t1045 + t1046 - t1047);
-    let t1049 = t761 + t825 + p.o7x * p.m7 * t9 * t72;
-    let t1050 = t782 + t8 * (t1029 + p.o7x * p.m7 * t72) + p.o5x * p.m7 * t6 * t72;
-    let t1051 = t7 * (t10 * t560 - t11 * t559)
-        + t6
-            * (t148 - t188
-                + t8 * (p.m7 * p.c7x * t10 * t124 - p.m7 * p.c7y * t11 * t124))
-        + t9 * (p.m7 * p.c7x * t10 * t130 - p.m7 * p.c7y * t11 * t130);
-    let t1052 = t10 * t575 - t11 * t574;
-    let t1053 = t6 * (t777 + t778 + p.o7x * p.m7 * t9 * t54) + t7 * t1052;
-    let t1054 = p.o4x * p.m7 * t6 * t72 + t5 * t1053 + t4 * t1050
-        + p.o4x * p.m7 * t7 * t8 * t134;
-    let t1055 = t2 * t592;
-    let t1056 = t3 * (t2 * t590 - 2.0 * t393);
-    let t1057 = t3
-        * (t3
-            * (t654 - 2.0 * t655 + t4 * t585 - 2.0 * p.o4x * t5 * t6 * t9 * t67
-                + 2.0 * t6 * (t649 - p.o4x * t5 * t8 * t70) - 2.0 * p.o4x * t5 * t316)
-            + 2.0 * t2 * t863);
-    let t1058 = t7 * (2.0 * t481 - 2.0 * p.o4x * t5 * t85);
-    let t1059 = t5 * t595;
-    let t1060 = t4 * t596;
-    let t1061 = t3
-        * (t3
-            * (2.0 * t665 + t5 * (t682 + 2.0 * t688) + 2.0 * t6 * t586
-                - 2.0 * t7 * t9 * t587 - 2.0 * t7 * t589) + 2.0 * t2 * t871);
-    let t1062 = t6 * t594;
-    let t1063 = t4 * t7 * t268;
-    let t1064 = t5 * t7 * t308;
-    let t1065 = t7 * t599;
-    let t1066 = t3
-        * (t3
-            * (2.0 * t707 + t709 + t5 * (2.0 * t265 - 2.0 * t384 + t737 + 2.0 * t743)
-                + t8 * t588 - 2.0 * t6 * t9 * t404) + 2.0 * t2 * t885);
-    let t1067 = t4 * (t305 - t356 + t745);
-    let t1068 = t5 * (t383 - t266 + t744);
-    let t1069 = p.m7 * p.c7y * t11 * (t32 - t33);
-    let t1070 = t6 * (t218 - p.o5x * t9 * t285);
-    let t1071 = t3
-        * (t3
-            * (2.0 * t756 + 2.0 * t757 + t798 + 2.0 * t799
-                + t5 * (t827 + 2.0 * t836 + 2.0 * t839)
-                + 2.0 * t7 * (t554 + t767 + 2.0 * t772 + t840)
-                + 2.0 * t6 * t8 * (t626 + t904)) + 2.0 * t2 * t901);
-    let t1072 = t7
-        * (2.0 * t629 + 2.0 * t796 + t801 + 2.0 * t807 + 2.0 * p.o3y * p.m7 * t5 * t134);
-    let t1073 = t4 * (t842 + t903);
-    let t1074 = t5 * (t793 + t837);
-    let t1075 = t10 * t597;
-    let t1076 = t3 * t865;
-    let t1077 = t2 * t660;
-    let t1078 = t3 * t873;
-    let t1079 = t2 * t695;
-    let t1080 = t3 * t887;
-    let t1081 = t2 * t750;
-    let t1082 = t3 * t907;
-    let t1083 = t2 * t850;
-    let t1084 = t7 * (t2 * t602 - t443);
-    let t1085 = t2 * t607;
-    let t1086 = t6 * t604;
-    let t1087 = t7 * (t3 * t4 * t679 + t2 * t664);
-    let t1088 = t2 * t937;
-    let t1089 = t3 * t7 * t606;
-    let t1090 = t7 * (t3 * (t729 + t732) + t2 * t706);
-    let t1091 = t2 * t945;
-    let t1092 = t3 * (t734 + t735);
-    let t1093 = t7 * (t3 * (t813 + t816) + t2 * t951);
-    let t1094 = t2 * t953;
-    let t1095 = t3 * (t823 + t6 * (t817 + t821));
-    let t1096 = t2 * t614;
-    let t1097 = t3 * (t9 * (t4 * t609 - t488) - t493 + t4 * t613);
-    let t1098 = t2 * t963;
-    let t1099 = t3
-        * (t8 * t610 + t9 * (t4 * t6 * t713 + t5 * t708) + t4 * t975
-            - p.o5x * t5 * t6 * t9 * t70 - p.o3y * t6 * t9 * t96);
-    let t1100 = t2 * t971;
-    let t1101 = p.o5x * p.m7 * t6 * t8 * t72;
-    let t1102 = t3
-        * (t905 + t906 + t9 * (t4 * t983 + t5 * t797) + t4 * t985
-            + t5 * (t1029 + t1101 + p.o7x * p.m7 * (2.0 * t52 + 2.0 * t53)));
-    let t1103 = t2 * t981;
-    let t1104 = t2 * t624;
-    let t1105 = t2 * t992;
-    let t1106 = t3 * (t4 * t622 - t532);
-    let t1107 = t2 * t997;
-    let t1108 = t3
-        * (t4 * t999 + t5 * (t9 * (t286 - t995) + p.o5x * t6 * t8 * t67) + t6 * t623);
-    let t1109 = t2 * t1015;
-    let t1110 = t3
-        * (t1040 + t4 * t1018 + t5 * (t819 + t9 * (t802 - t43 - t1012 + t10 * t618)));
-    let t1111 = t2 * t635;
-    let t1112 = t3 * (t4 * t631 - t579);
-    let t1113 = t2 * t1026;
-    let t1114 = t3 * (t905 - t838 + t4 * t1033 + t5 * (t1101 - t854));
-    let t1115 = t2 * t1031;
-    let t1116 = t3 * (t4 * t1044 - t1014 + t5 * (t541 - t9 * t627));
-    let t1117 = t2 * t1041;
-    let t1118 = t7 * t880;
-    let t1119 = t6 * t882;
-    let t1120 = t7 * t894;
-    let t1121 = t6 * t898;
-    let t1122 = t6 * t1017;
-    let t1123 = t7 * t1037;
-    let t1124 = t6 * t1043;
-    let t1125 = 0.5 * t642 + 0.5 * t643;
-    let t1126 = 0.5 * t645 + 0.5 * t647 - t648 + 0.5 * t661 - t662;
-    let t1127 = t123 + 0.5 * t675 - t676 + 0.5 * t696 + t698 - t699;
-    let t1128 = 0.5 * t702 + 0.5 * t719 + 0.5 * t720 + 0.5 * t751 - t753 - t754;
-    let t1129 = 0.5 * t763 + 0.5 * t795 + 0.5 * t851 + t852 + t853 + t854 + 0.5 * t855;
-    let t1130 = 0.5 * t856 + 0.5 * t857 + 0.5 * t858 - 0.5 * t859 - 0.5 * t860
-        + 0.5 * t913 + 0.5 * t914 - 0.5 * t915;
-    let t1131 = 0.5 * t866 + 0.5 * t867 + 0.5 * t868 + 0.5 * t869 + 0.5 * t870
-        + 0.5 * t931 - 0.5 * t932;
-    let t1132 = 0.5 * t874 + 0.5 * t875 + 0.5 * t877 - 0.5 * t878 + 0.5 * t959
-        - 0.5 * t960;
-    let t1133 = 0.5 * t888 + 0.5 * t889 + 0.5 * t890 + 0.5 * t891 + 0.5 * t892
-        + 0.5 * t989 - 0.5 * t990;
-    let t1134 = 0.5 * t908 + 0.5 * t909 + 0.5 * t910 + 0.5 * t911 + 0.5 * t912
-        + 0.5 * t1023 - 0.5 * t1024;
-    let t1135 = dq1 * t1 * t644;
-    let t1136 = 0.5 * t916 + 0.5 * t917 + 0.5 * t918 + 0.5 * t919 + 0.5 * t933;
-    let t1137 = 0.5 * t920 + 0.5 * t921 + 0.5 * t922 + 0.5 * t961;
-    let t1138 = 0.5 * t923 + 0.5 * t926 + 0.5 * t927 + 0.5 * t991;
-    let t1139 = 0.5 * t928 + 0.5 * t929 + 0.5 * t930 + 0.5 * t1025;
-    let t1140 = 0.5 * t938 + 0.5 * t942 + 0.5 * t964 + 0.5 * t966;
-    let t1141 = 0.5 * t946 + 0.5 * t950 + 0.5 * t993 + 0.5 * t994;
-    let t1142 = 0.5 * t954 + 0.5 * t958 + 0.5 * t1027 + 0.5 * t1028;
-    let t1143 = 0.5 * t972 + 0.5 * t978 + 0.5 * t998 + 0.5 * t1003;
-    let t1144 = 0.5 * t982 + 0.5 * t988 + 0.5 * t1032 + 0.5 * t1036;
-    let t1145 = 0.5 * t1016 + 0.5 * t1022 + 0.5 * t1042 + 0.5 * t1048;
-    let t1146 = 0.5 * t856 + 0.5 * t857 + 0.5 * t858 - 0.5 * t859 - 0.5 * t860
-        - 0.5 * t913 - 0.5 * t914 + 0.5 * t915;
-    let t1147 = 0.5 * t866 + 0.5 * t867 + 0.5 * t868 + 0.5 * t869 + 0.5 * t870
-        - 0.5 * t931 + 0.5 * t932;
-    let t1148 = 0.5 * t874 + 0.5 * t875 + 0.5 * t877 - 0.5 * t878 - 0.5 * t959
-        + 0.5 * t960;
-    let t1149 = 0.5 * t888 + 0.5 * t889 + 0.5 * t890 + 0.5 * t891 + 0.5 * t892
-        - 0.5 * t989 + 0.5 * t990;
-    let t1150 = 0.5 * t908 + 0.5 * t909 + 0.5 * t910 + 0.5 * t911 + 0.5 * t912
-        - 0.5 * t1023 + 0.5 * t1024;
-    let t1151 = 0.5 * t1055 + 0.5 * t1056;
-    let t1152 = 0.5 * t1057 + 0.5 * t1058 - t1059 + t1060;
-    let t1153 = t666 + 0.5 * t677 + 0.5 * t1061 + 0.5 * t1062 - t1063 - t1064 - t1065;
-    let t1154 = 0.5 * t724 + t1007 - t1008 + 0.5 * t1066 + t1067 + t1068 + t1069 + t1070;
-    let t1155 = 0.5 * t765 - t757 - t780 - t952 + 0.5 * t1071 + 0.5 * t1072 + t1073
-        + t1074 + 0.5 * t1075;
-    let t1156 = 0.5 * t1076 - 0.5 * t453 + 0.5 * t1077 + 0.5 * t1084 + 0.5 * t1085;
-    let t1157 = 0.5 * t1078 - 0.5 * t485 + 0.5 * t1079 + 0.5 * t1096;
-    let t1158 = 0.5 * t1080 - 0.5 * t522 + 0.5 * t1081 + 0.5 * t1104;
-    let t1159 = 0.5 * t1082 - 0.5 * t566 + 0.5 * t1083 + 0.5 * t1111;
-    let t1160 = 0.5 * t1086 + 0.5 * t1087 + 0.5 * t1088 - 0.5 * t1089 + 0.5 * t1097
-        + 0.5 * t1098;
-    let t1161 = 0.5 * t1090 + 0.5 * t1091 + 0.5 * t1092 + 0.5 * t1105 + 0.5 * t1106;
-    let t1162 = 0.5 * t1093 + 0.5 * t1094 + 0.5 * t1095 + 0.5 * t1112 + 0.5 * t1113;
-    let t1163 = 0.5 * t1099 + 0.5 * t1100 + 0.5 * t1107 + 0.5 * t1108;
-    let t1164 = 0.5 * t1102 + 0.5 * t1103 + 0.5 * t1114 + 0.5 * t1115;
-    let t1165 = 0.5 * t1109 + 0.5 * t1110 + 0.5 * t1116 + 0.5 * t1117;
-    let t1166 = 0.5 * t859 - 0.5 * t856 - 0.5 * t857 - 0.5 * t858 + 0.5 * t860
-        + 0.5 * t913 + 0.5 * t914 - 0.5 * t915;
-    let t1167 = 0.5 * t916 + 0.5 * t917 + 0.5 * t918 + 0.5 * t919 - 0.5 * t933;
-    let t1168 = 0.5 * t920 + 0.5 * t921 + 0.5 * t922 - 0.5 * t961;
-    let t1169 = 0.5 * t923 + 0.5 * t926 + 0.5 * t927 - 0.5 * t991;
-    let t1170 = 0.5 * t928 + 0.5 * t929 + 0.5 * t930 - 0.5 * t1025;
-    let t1171 = 0.5 * t453 + 0.5 * t1076 + 0.5 * t1077 - 0.5 * t1084 - 0.5 * t1085;
-    let t1172 = 0.5 * t485 + 0.5 * t1078 + 0.5 * t1079 - 0.5 * t1096;
-    let t1173 = 0.5 * t522 + 0.5 * t1080 + 0.5 * t1081 - 0.5 * t1104;
-    let t1174 = 0.5 * t566 + 0.5 * t1082 + 0.5 * t1083 - 0.5 * t1111;
-    let t1175 = 0.5 * t645 + 0.5 * t647 - t648 - t662;
-    let t1176 = t123 + 0.5 * t675 - t676 + t698 - t699;
-    let t1177 = 0.5 * t702 + 0.5 * t719 + 0.5 * t720 - t753 - t754;
-    let t1178 = 0.5 * t763 + 0.5 * t795 + t852 + t853 + t854 + 0.5 * t855;
-    let t1179 = 0.5 * t611 - 0.5 * t472 + 0.5 * t939 + 0.5 * t940 - 0.5 * t941
-        + 0.5 * t965;
-    let t1180 = 0.5 * t617 - 0.5 * t509 + 0.5 * t947 + 0.5 * t948 + 0.5 * t949;
-    let t1181 = 0.5 * t625 - 0.5 * t556 + 0.5 * t955 + 0.5 * t956 + 0.5 * t957;
-    let t1182 = 0.5 * t973 - 0.5 * t752 + 0.5 * t974 + 0.5 * t976 - 0.5 * t977
-        + 0.5 * t1000 + 0.5 * t1001 + 0.5 * t1002;
-    let t1183 = t842 + 0.5 * t843 - 0.5 * t902 + 0.5 * t984 + 0.5 * t986 + 0.5 * t987
-        + 0.5 * t1034 + 0.5 * t1035;
-    let t1184 = 0.5 * t1019 + 0.5 * t1020 + 0.5 * t1021 + 0.5 * t1045 + 0.5 * t1046
-        - 0.5 * t1047;
-    let t1185 = 0.5 * t931 - 0.5 * t866 - 0.5 * t867 - 0.5 * t868 - 0.5 * t869
-        - 0.5 * t870 - 0.5 * t932;
-    let t1186 = 0.5 * t933 - 0.5 * t916 - 0.5 * t917 - 0.5 * t918 - 0.5 * t919;
-    let t1187 = 0.5 * t938 + 0.5 * t942 - 0.5 * t964 - 0.5 * t966;
-    let t1188 = 0.5 * t946 + 0.5 * t950 - 0.5 * t993 - 0.5 * t994;
-    let t1189 = 0.5 * t954 + 0.5 * t958 - 0.5 * t1027 - 0.5 * t1028;
-    let t1190 = 0.5 * t1084 - 0.5 * t453 - 0.5 * t1076 - 0.5 * t1077 + 0.5 * t1085;
-    let t1191 = 0.5 * t1086 + 0.5 * t1087 + 0.5 * t1088 - 0.5 * t1089 - 0.5 * t1097
-        - 0.5 * t1098;
-    let t1192 = 0.5 * t1090 + 0.5 * t1091 + 0.5 * t1092 - 0.5 * t1105 - 0.5 * t1106;
-    let t1193 = 0.5 * t1093 + 0.5 * t1094 + 0.5 * t1095 - 0.5 * t1112 - 0.5 * t1113;
-    let t1194 = 0.5 * t472 - 0.5 * t611 + 0.5 * t939 + 0.5 * t940 - 0.5 * t941
-        - 0.5 * t965;
-    let t1195 = 0.5 * t509 - 0.5 * t617 + 0.5 * t947 + 0.5 * t948 + 0.5 * t949;
-    let t1196 = 0.5 * t556 - 0.5 * t625 + 0.5 * t955 + 0.5 * t956 + 0.5 * t957;
-    let t1197 = t666 + 0.5 * t677 + 0.5 * t680 - t1065;
-    let t1198 = 0.5 * t724 + t1007 - t1008 + t1069 + t1070;
-    let t1199 = 0.5 * t765 - t757 - t780 + 0.5 * t824 - t952 + 0.5 * t1075;
-    let t1200 = 0.5 * t501 - 0.5 * t529 + 0.5 * t1118 + 0.5 * t1119;
-    let t1201 = 0.5 * t544 - 0.5 * t577 + 0.5 * t1120 + 0.5 * t1121;
-    let t1202 = 0.5 * t810 + t811 + 0.5 * t1122 + 0.5 * t1123 + 0.5 * t1124;
-    let t1203 = 0.5 * t878 - 0.5 * t874 - 0.5 * t875 - 0.5 * t877 + 0.5 * t959
-        - 0.5 * t960;
-    let t1204 = 0.5 * t961 - 0.5 * t920 - 0.5 * t921 - 0.5 * t922;
-    let t1205 = 0.5 * t964 - 0.5 * t938 - 0.5 * t942 + 0.5 * t966;
-    let t1206 = 0.5 * t972 + 0.5 * t978 - 0.5 * t998 - 0.5 * t1003;
-    let t1207 = 0.5 * t982 + 0.5 * t988 - 0.5 * t1032 - 0.5 * t1036;
-    let t1208 = 0.5 * t1096 - 0.5 * t485 - 0.5 * t1078 - 0.5 * t1079;
-    let t1209 = 0.5 * t1089 - 0.5 * t1086 - 0.5 * t1087 - 0.5 * t1088 + 0.5 * t1097
-        + 0.5 * t1098;
-    let t1210 = 0.5 * t1099 + 0.5 * t1100 - 0.5 * t1107 - 0.5 * t1108;
-    let t1211 = 0.5 * t1102 + 0.5 * t1103 - 0.5 * t1114 - 0.5 * t1115;
-    let t1212 = 0.5 * t611 - 0.5 * t472 - 0.5 * t939 - 0.5 * t940 + 0.5 * t941
-        + 0.5 * t965;
-    let t1213 = 0.5 * t973 - 0.5 * t752 + 0.5 * t974 + 0.5 * t976 - 0.5 * t977
-        - 0.5 * t1000 - 0.5 * t1001 - 0.5 * t1002;
-    let t1214 = 0.5 * t843 + 0.5 * t902 + 0.5 * t984 + 0.5 * t986 + 0.5 * t987
-        - 0.5 * t1034 - 0.5 * t1035;
-    let t1215 = 0.5 * t529 - 0.5 * t501 + 0.5 * t1118 + 0.5 * t1119;
-    let t1216 = 0.5 * t577 - 0.5 * t544 + 0.5 * t1120 + 0.5 * t1121;
-    let t1217 = 0.5 * t700 + 0.5 * t702;
-    let t1218 = 0.5 * t763 + 0.5 * t855;
-    let t1219 = 0.5 * t570 - 0.5 * t539 + 0.5 * t790 + 0.5 * t897;
-    let t1220 = 0.5 * t989 - 0.5 * t888 - 0.5 * t889 - 0.5 * t890 - 0.5 * t891
-        - 0.5 * t892 - 0.5 * t990;
-    let t1221 = 0.5 * t991 - 0.5 * t923 - 0.5 * t926 - 0.5 * t927;
-    let t1222 = 0.5 * t993 - 0.5 * t946 - 0.5 * t950 + 0.5 * t994;
-    let t1223 = 0.5 * t998 - 0.5 * t972 - 0.5 * t978 + 0.5 * t1003;
-    let t1224 = 0.5 * t1016 + 0.5 * t1022 - 0.5 * t1042 - 0.5 * t1048;
-    let t1225 = 0.5 * t1104 - 0.5 * t522 - 0.5 * t1080 - 0.5 * t1081;
-    let t1226 = 0.5 * t1105 - 0.5 * t1090 - 0.5 * t1091 - 0.5 * t1092 + 0.5 * t1106;
-    let t1227 = 0.5 * t1107 - 0.5 * t1099 - 0.5 * t1100 + 0.5 * t1108;
-    let t1228 = 0.5 * t1109 + 0.5 * t1110 - 0.5 * t1116 - 0.5 * t1117;
-    let t1229 = 0.5 * t617 - 0.5 * t509 - 0.5 * t947 - 0.5 * t948 - 0.5 * t949;
-    let t1230 = 0.5 * t752 - 0.5 * t973 - 0.5 * t974 - 0.5 * t976 + 0.5 * t977
-        + 0.5 * t1000 + 0.5 * t1001 + 0.5 * t1002;
-    let t1231 = 0.5 * t1019 + 0.5 * t1020 + 0.5 * t1021 - 0.5 * t1045 - 0.5 * t1046
-        + 0.5 * t1047;
-    let t1232 = 0.5 * t501 - 0.5 * t529 - 0.5 * t1118 - 0.5 * t1119;
-    let t1233 = 0.5 * t810 + 0.5 * t1122 - 0.5 * t1123 - 0.5 * t1124;
-    let t1234 = 0.5 * t539 - 0.5 * t570 + 0.5 * t790 + 0.5 * t897;
-    let t1235 = 0.5 * t765 - t757 + 0.5 * t773;
-    let t1236 = 0.5 * t1023 - 0.5 * t908 - 0.5 * t909 - 0.5 * t910 - 0.5 * t911
-        - 0.5 * t912 - 0.5 * t1024;
-    let t1237 = 0.5 * t1025 - 0.5 * t928 - 0.5 * t929 - 0.5 * t930;
-    let t1238 = 0.5 * t1027 - 0.5 * t954 - 0.5 * t958 + 0.5 * t1028;
-    let t1239 = 0.5 * t1032 - 0.5 * t982 - 0.5 * t988 + 0.5 * t1036;
-    let t1240 = 0.5 * t1042 - 0.5 * t1016 - 0.5 * t1022 + 0.5 * t1048;
-    let t1241 = 0.5 * t1111 - 0.5 * t566 - 0.5 * t1082 - 0.5 * t1083;
-    let t1242 = 0.5 * t1112 - 0.5 * t1093 - 0.5 * t1094 - 0.5 * t1095 + 0.5 * t1113;
-    let t1243 = 0.5 * t1114 - 0.5 * t1102 - 0.5 * t1103 + 0.5 * t1115;
-    let t1244 = 0.5 * t1116 - 0.5 * t1109 - 0.5 * t1110 + 0.5 * t1117;
-    let t1245 = 0.5 * t625 - 0.5 * t556 - 0.5 * t955 - 0.5 * t956 - 0.5 * t957;
-    let t1246 = 0.5 * t1034 - 0.5 * t843 - 0.5 * t902 - 0.5 * t984 - 0.5 * t986
-        - 0.5 * t987 + 0.5 * t1035;
-    let t1247 = 0.5 * t1045 - 0.5 * t1019 - 0.5 * t1020 - 0.5 * t1021 + 0.5 * t1046
-        - 0.5 * t1047;
-    let t1248 = 0.5 * t544 - 0.5 * t577 - 0.5 * t1120 - 0.5 * t1121;
-    let t1249 = 0.5 * t1123 - 0.5 * t810 - 0.5 * t1122 + 0.5 * t1124;
-    let t1250 = 0.5 * t570 - 0.5 * t539 - 0.5 * t790 - 0.5 * t897;
-    let t1251 = p.g * p.m5 * p.c5x;
-    let t1252 = p.g * t8 * t70 + p.g * t9 * t67 - t1251;
-    let t1253 = t6 * t1252 + p.g * t7 * t60 + p.g * t316;
-    let t1254 = p.g * t9 * t96;
-    let t1255 = p.g * t8 * t67;
-    let t1256 = t1254 + t1255 + p.g * t313;
-    let t1257 = p.g * t8 * t96;
-    let t1258 = p.g * t9 * t77;
-    let t1259 = t1251 + t1257 + t1258;
-    let t1260 = t7 * t1259;
-    let t1261 = p.g * t6 * t60;
-    let t1262 = t1260 + t1261 + p.g * t109;
-    let t1263 = p.g * t9 * t70;
-    let t1264 = p.g * t8 * t77;
-    let t1265 = t1263 + t1264 + p.g * t224;
-    let t1266 = t6 * t1259;
-    let t1267 = p.g * t7 * t85;
-    let t1268 = t1266 + t1267 + p.g * t252;
-    let t1269 = t4 * t1268;
-    let t1270 = t5 * t1265;
-    let t1271 = t1257 + t1258;
-    let t1272 = t1263 + t1264;
-    let t1273 = p.i1zz + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz
-        + p.m1 * (p.c1y * p.c1y + p.c1x * p.c1x) + t17 + p.m2 * (t14 + p.c2z * p.c2z)
-        + t227 + t247 + t1 * t367 + 2.0 * t371 + 2.0 * t373 + 2.0 * t374 + t375 + t376
-        + t377 + t378;
-    let t1274 = 1.0 / t1273;
-    let t1275 = (t3 * t411 + t7 * t429 + t6 * t430 + t0 * t431 + t1 * t432) * t1274;
-    let t1276 = (t5 * t435 + t1 * t439 + t0 * t440) * t1274;
-    let t1277 = (t1 * t456 + t0 * t465) * t1274;
-    let t1278 = (t1 * t486 + t0 * t495) * t1274;
-    let t1279 = (t1 * t523 + t0 * t536) * t1274;
-    let t1280 = (t1 * t567 + t0 * t584) * t1274;
-    let t1281 = p.i2zz + p.i3yy + p.i4zz + p.i5yy + p.i6zz + p.i7yy + p.m2 * (t13 + t14)
-        + p.m3 * (t16 + t105 + t106) + 2.0 * t525 + 2.0 * t526 + t3 * t592 + t7 * t594
-        + 2.0 * t4 * t595 + 2.0 * t5 * t596 + t598 + 2.0 * t600
-        + p.m7 * (t41 + t44 + t101 + t102 + t103 + t104 + t163)
-        + p.m5 * (t28 + t63 + t64 + t101 + t103 + t104)
-        + p.m6 * (t34 + t35 + t101 + t102 + t103 + t104)
-        + p.m4 * (t24 + t25 + t103 + t104) - t1273 * t1275 * t1275;
-    let t1282 = 1.0 / t1281;
-    let t1283 = t1282 * (t3 * t410 + t601 - t1273 * t1275 * t1276);
-    let t1284 = t1282 * (t7 * t604 + t605 + t3 * t607 - t1273 * t1275 * t1277);
-    let t1285 = t1282 * (t3 * t614 + t615 - t1273 * t1275 * t1278);
-    let t1286 = t1282 * (t616 + t3 * t624 - t1273 * t1275 * t1279);
-    let t1287 = t1282 * (t3 * t635 + t636 - t1273 * t1275 * t1280);
-    let t1288 = p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz + t17 + t227 + t247
-        + 2.0 * t371 + 2.0 * t373 + 2.0 * t374 + t375 + t376 + t377 + t378
-        - t1273 * t1276 * t1276 - t1281 * t1283 * t1283;
-    let t1289 = 1.0 / t1288;
-    let t1290 = t1289
-        * (t128 + t460 + t463 + t464 - t1273 * t1276 * t1277 - t1281 * t1283 * t1284);
-    let t1291 = t1289
-        * (t331 + t369 + t491 + t493 + t494 - t1273 * t1276 * t1278
-            - t1281 * t1283 * t1285);
-    let t1292 = t1289
-        * (t532 + t533 + t535 - t1273 * t1276 * t1279 - t1281 * t1283 * t1286);
-    let t1293 = t1289
-        * (t579 + t580 + t581 + t583 - t1273 * t1276 * t1280 - t1281 * t1283 * t1287);
-    let t1294 = p.i4zz + p.i5yy + p.i6zz + p.i7yy + p.m4 * (t24 + t25) + t282
-        + 2.0 * t525 + 2.0 * t526 + t598 + 2.0 * t600
-        + p.m7 * (t41 + t44 + t101 + t102 + t163) + p.m5 * (t28 + t63 + t64 + t101)
-        + p.m6 * (t34 + t35 + t101 + t102) - t1273 * t1277 * t1277
-        - t1281 * t1284 * t1284 - t1288 * t1290 * t1290;
-    let t1295 = 1.0 / t1294;
-    let t1296 = t1295
-        * (t7 * t381 + t6 * t388 - t1273 * t1277 * t1278 - t1281 * t1284 * t1285
-            - t1288 * t1290 * t1291);
-    let t1297 = t1295
-        * (t258 + t259 + t637 + t638 - t1273 * t1277 * t1279 - t1281 * t1284 * t1286
-            - t1288 * t1290 * t1292);
-    let t1298 = t1295
-        * (t639 + t640 + p.o5x * p.m7 * t9 * t54 - t1273 * t1277 * t1280
-            - t1281 * t1284 * t1287 - t1288 * t1290 * t1293);
-    let t1299 = p.i5zz + p.i6yy + p.i7zz + t29 + t116 + t133 + t156
-        - t1273 * t1278 * t1278 - t1281 * t1285 * t1285 - t1288 * t1291 * t1291
-        - t1294 * t1296 * t1296;
-    let t1300 = 1.0 / t1299;
-    let t1301 = t1300
-        * (t215 + t387 - t1273 * t1278 * t1279 - t1281 * t1285 * t1286
-            - t1288 * t1291 * t1292 - t1294 * t1296 * t1297);
-    let t1302 = t1300
-        * (t553 + t641 - t1273 * t1278 * t1280 - t1281 * t1285 * t1287
-            - t1288 * t1291 * t1293 - t1294 * t1296 * t1298);
-    let t1303 = p.i6zz + p.i7yy + t36 + t183 + t527 - t1273 * t1279 * t1279
-        - t1281 * t1286 * t1286 - t1288 * t1292 * t1292 - t1294 * t1297 * t1297
-        - t1299 * t1301 * t1301;
-    let t1304 = 1.0 / t1303;
-    let t1305 = t1304
-        * (t174 + t176 - t1273 * t1279 * t1280 - t1281 * t1286 * t1287
-            - t1288 * t1292 * t1293 - t1294 * t1297 * t1298 - t1299 * t1301 * t1302);
-    let t1306 = u[0]
+    let t0 = q1.sin();
+    let t1 = q2.cos();
+    let t2 = q2.sin();
+    let t3 = q3.cos();
+    let t4 = q3.sin();
+    let t5 = q4.cos();
+    let t6 = q4.sin();
+    let t7 = q5.cos();
+    let t8 = q5.sin();
+    let t9 = q6.cos();
+    let t10 = q6.sin();
+    let t11 = q7.cos();
+    let t12 = q7.sin();
+    let t13 = p.c7x * t11;
+    let t14 = p.c7y * t12;
+    let t15 = q1.cos();
+    let t16 = -t0;
+    let t17 = t0;
+    let t18 = t1 * t15;
+    let t19 = -t2 * t15;
+    let t20 = t1 * t17;
+    let t21 = -t2 * t17;
+    let t22 = -t2;
+    let t23 = -t1;
+    let t24 = t3 * t18 + t4 * t16;
+    let t25 = t3 * t16 - t4 * t18;
+    let t26 = -t19;
+    let t27 = p.o3y * t19;
+    let t28 = t3 * t20 + t4 * t15;
+    let t29 = t3 * t15 - t4 * t20;
+    let t30 = -t21;
+    let t31 = p.o3y * t21;
+    let t32 = t3 * t22;
+    let t33 = -t4 * t22;
+    let t34 = -t23;
+    let t35 = p.o1z + p.o3y * t23;
+    let t36 = t5 * t24 + t6 * t26;
+    let t37 = t5 * t26 - t6 * t24;
+    let t38 = -t25;
+    let t39 = t27 + p.o4x * t24;
+    let t40 = t5 * t28 + t6 * t30;
+    let t41 = t5 * t30 - t6 * t28;
+    let t42 = -t29;
+    let t43 = t31 + p.o4x * t28;
+    let t44 = t5 * t32 + t6 * t34;
+    let t45 = t5 * t34 - t6 * t32;
+    let t46 = -t33;
+    let t47 = t35 + p.o4x * t32;
+    let t48 = t7 * t36 - t8 * t38;
+    let t49 = -t8 * t36 - t7 * t38;
+    let t50 = t39 + p.o5x * t36 + p.o5y * t37;
+    let t51 = t7 * t40 - t8 * t42;
+    let t52 = -t8 * t40 - t7 * t42;
+    let t53 = t43 + p.o5x * t40 + p.o5y * t41;
+    let t54 = t7 * t44 - t8 * t46;
+    let t55 = -t8 * t44 - t7 * t46;
+    let t56 = t47 + p.o5x * t44 + p.o5y * t45;
+    let t57 = t9 * t48 + t10 * t37;
+    let t58 = t9 * t37 - t10 * t48;
+    let t59 = -t49;
+    let t60 = t9 * t51 + t10 * t41;
+    let t61 = t9 * t41 - t10 * t51;
+    let t62 = -t52;
+    let t63 = t9 * t54 + t10 * t45;
+    let t64 = t9 * t45 - t10 * t54;
+    let t65 = -t55;
+    let t66 = t11 * t57 + t12 * t59;
+    let t67 = t11 * t59 - t12 * t57;
+    let t68 = -t58;
+    let t69 = t50 + p.o7x * t57;
+    let t70 = t11 * t60 + t12 * t62;
+    let t71 = t11 * t62 - t12 * t60;
+    let t72 = -t61;
+    let t73 = t53 + p.o7x * t60;
+    let t74 = t11 * t63 + t12 * t65;
+    let t75 = t11 * t65 - t12 * t63;
+    let t76 = -t64;
+    let t77 = t56 + p.o7x * t63;
+    let t78 = p.c7x * t12;
+    let t79 = p.c7y * t11;
+    let t80 = -t78 - t79;
+    let t81 = p.m5 * p.c5y;
+    let t82 = p.m6 * p.c6z;
+    let t83 = p.m7 * t80 + t81 - t82;
+    let t84 = p.m6 * p.c6y;
+    let t85 = p.m7 * p.c7z;
+    let t86 = t84 - t85;
+    let t87 = p.m6 * p.c6x;
+    let t88 = p.m7 * (t14 - p.o7x - t13) - t87;
+    let t89 = t78 + t79;
+    let t90 = -p.m5 - p.m6 - p.m7;
+    let t91 = t85 - t84;
+    let t92 = p.m5 * p.c5z;
+    let t93 = p.m4 * p.c4y;
+    let t94 = t82 - t81 + p.m7 * t89;
+    let t95 = p.m4 * p.c4x;
+    let t96 = t87 + p.m7 * (p.o7x + t13 - t14);
+    let t97 = p.m5 + p.m6 + p.m7;
+    let t98 = t14 - t13;
+    let t99 = p.m3 * p.c3x;
+    let t100 = p.c1x * t15 + p.c1y * t16;
+    let t101 = p.c1x * t17 + p.c1y * t15;
+    let t102 = p.o1z + p.c1z;
+    let t103 = -p.o1z * t15;
+    let t104 = p.o1z * t16;
+    let t105 = dq2 * t16;
+    let t106 = dq2 * t15;
+    let t107 = dq2 * t103;
+    let t108 = dq2 * t104;
+    let t109 = -dq1 * t15;
+    let t110 = dq1 * t16;
+    let t111 = t15 * t105 - t16 * t106;
+    let t112 = -dq1 * t104;
+    let t113 = dq1 * t103;
+    let t114 = t104 * t105 - t103 * t106 + t15 * t107 - t16 * t108;
+    let t115 = p.c2x * t18 + p.c2y * t19 + p.c2z * t16;
+    let t116 = p.c2x * t20 + p.c2y * t21 + p.c2z * t15;
+    let t117 = p.o1z + p.c2x * t22 + p.c2y * t23;
+    let t118 = p.i2xx * t18 + p.i2xy * t19 + p.i2xz * t16;
+    let t119 = p.i2xy * t18 + p.i2yy * t19 + p.i2yz * t16;
+    let t120 = p.i2xz * t18 + p.i2yz * t19 + p.i2zz * t16;
+    let t121 = p.i2xx * t20 + p.i2xy * t21 + p.i2xz * t15;
+    let t122 = p.i2xy * t20 + p.i2yy * t21 + p.i2yz * t15;
+    let t123 = t18 * t118 + t19 * t119 + t16 * t120;
+    let t124 = t20 * t118 + t21 * t119 + t15 * t120;
+    let t125 = t22 * t118 + t23 * t119;
+    let t126 = t20 * t121 + t21 * t122
+        + t15 * (p.i2xz * t20 + p.i2yz * t21 + p.i2zz * t15);
+    let t127 = t22 * t121 + t23 * t122;
+    let t128 = t22 * (p.i2xx * t22 + p.i2xy * t23) + t23 * (p.i2xy * t22 + p.i2yy * t23);
+    let t129 = p.m2 * t115;
+    let t130 = p.m2 * t116;
+    let t131 = p.m2 * t117;
+    let t132 = p.m2 * (t115 * t115 + t116 * t116 + t117 * t117);
+    let t133 = t123 - t115 * t129 + t132;
+    let t134 = t124 - t116 * t129;
+    let t135 = t125 - t117 * t129;
+    let t136 = t126 + t132 - t116 * t130;
+    let t137 = t127 - t117 * t130;
+    let t138 = t128 + t132 - t117 * t131;
+    let t139 = t107 + t106 * t117 - dq1 * t116;
+    let t140 = t108 + dq1 * t115 - t105 * t117;
+    let t141 = t105 * t116 - t106 * t115;
+    let t142 = t106 * t125;
+    let t143 = dq1 * t124;
+    let t144 = t105 * t127;
+    let t145 = p.m2 * t139;
+    let t146 = p.m2 * t140;
+    let t147 = p.m2 * t141;
+    let t148 = p.m2 * (t115 * t139 + t116 * t140 + t117 * t141);
+    let t149 = t31 * t34 - t30 * t35;
+    let t150 = t26 * t35 - t27 * t34;
+    let t151 = t27 * t30 - t26 * t31;
+    let t152 = t105 + dq3 * t26;
+    let t153 = t106 + dq3 * t30;
+    let t154 = dq1 + dq3 * t34;
+    let t155 = t107 + dq3 * t149;
+    let t156 = t108 + dq3 * t150;
+    let t157 = dq3 * t151;
+    let t158 = t34 * t153 - t30 * t154;
+    let t159 = t26 * t154 - t34 * t152;
+    let t160 = t30 * t152 - t26 * t153;
+    let t161 = t151 * t153 - t150 * t154 + t34 * t156 - t30 * t157;
+    let t162 = t149 * t154 - t151 * t152 + t26 * t157 - t34 * t155;
+    let t163 = t150 * t152 - t149 * t153 + t30 * t155 - t26 * t156;
+    let t164 = t27 + p.c3x * t24 + p.c3y * t25 + p.c3z * t26;
+    let t165 = t31 + p.c3x * t28 + p.c3y * t29 + p.c3z * t30;
+    let t166 = t35 + p.c3x * t32 + p.c3y * t33 + p.c3z * t34;
+    let t167 = p.i3xx * t24 + p.i3xy * t25 + p.i3xz * t26;
+    let t168 = p.i3xy * t24 + p.i3yy * t25 + p.i3yz * t26;
+    let t169 = p.i3xz * t24 + p.i3yz * t25 + p.i3zz * t26;
+    let t170 = p.i3xx * t28 + p.i3xy * t29 + p.i3xz * t30;
+    let t171 = p.i3xy * t28 + p.i3yy * t29 + p.i3yz * t30;
+    let t172 = p.i3xz * t28 + p.i3yz * t29 + p.i3zz * t30;
+    let t173 = t24 * t167 + t25 * t168 + t26 * t169;
+    let t174 = t28 * t167 + t29 * t168 + t30 * t169;
+    let t175 = t32 * t167 + t33 * t168 + t34 * t169;
+    let t176 = t28 * t170 + t29 * t171 + t30 * t172;
+    let t177 = t32 * t170 + t33 * t171 + t34 * t172;
+    let t178 = t32 * (p.i3xx * t32 + p.i3xy * t33 + p.i3xz * t34)
+        + t33 * (p.i3xy * t32 + p.i3yy * t33 + p.i3yz * t34)
+        + t34 * (p.i3xz * t32 + p.i3yz * t33 + p.i3zz * t34);
+    let t179 = p.m3 * t164;
+    let t180 = p.m3 * t165;
+    let t181 = p.m3 * t166;
+    let t182 = p.m3 * (t164 * t164 + t165 * t165 + t166 * t166);
+    let t183 = t173 - t164 * t179 + t182;
+    let t184 = t174 - t165 * t179;
+    let t185 = t175 - t166 * t179;
+    let t186 = t176 + t182 - t165 * t180;
+    let t187 = t177 - t166 * t180;
+    let t188 = t178 + t182 - t166 * t181;
+    let t189 = t155 + t153 * t166 - t154 * t165;
+    let t190 = t156 + t154 * t164 - t152 * t166;
+    let t191 = t157 + t152 * t165 - t153 * t164;
+    let t192 = t153 * t175;
+    let t193 = t154 * t174;
+    let t194 = t152 * t177;
+    let t195 = p.m3 * t189;
+    let t196 = p.m3 * t190;
+    let t197 = p.m3 * t191;
+    let t198 = p.m3 * (t164 * t189 + t165 * t190 + t166 * t191);
+    let t199 = t43 * t46 - t42 * t47;
+    let t200 = t38 * t47 - t39 * t46;
+    let t201 = t39 * t42 - t38 * t43;
+    let t202 = t152 + dq4 * t38;
+    let t203 = t153 + dq4 * t42;
+    let t204 = t154 + dq4 * t46;
+    let t205 = t155 + dq4 * t199;
+    let t206 = t156 + dq4 * t200;
+    let t207 = t157 + dq4 * t201;
+    let t208 = t46 * t203 - t42 * t204;
+    let t209 = t38 * t204 - t46 * t202;
+    let t210 = t42 * t202 - t38 * t203;
+    let t211 = t201 * t203 - t200 * t204 + t46 * t206 - t42 * t207;
+    let t212 = t199 * t204 - t201 * t202 + t38 * t207 - t46 * t205;
+    let t213 = t200 * t202 - t199 * t203 + t42 * t205 - t38 * t206;
+    let t214 = t39 + p.c4x * t36 + p.c4y * t37 + p.c4z * t38;
+    let t215 = t43 + p.c4x * t40 + p.c4y * t41 + p.c4z * t42;
+    let t216 = t47 + p.c4x * t44 + p.c4y * t45 + p.c4z * t46;
+    let t217 = p.i4xx * t36 + p.i4xy * t37 + p.i4xz * t38;
+    let t218 = p.i4xy * t36 + p.i4yy * t37 + p.i4yz * t38;
+    let t219 = p.i4xz * t36 + p.i4yz * t37 + p.i4zz * t38;
+    let t220 = p.i4xx * t40 + p.i4xy * t41 + p.i4xz * t42;
+    let t221 = p.i4xy * t40 + p.i4yy * t41 + p.i4yz * t42;
+    let t222 = p.i4xz * t40 + p.i4yz * t41 + p.i4zz * t42;
+    let t223 = t36 * t217 + t37 * t218 + t38 * t219;
+    let t224 = t40 * t217 + t41 * t218 + t42 * t219;
+    let t225 = t44 * t217 + t45 * t218 + t46 * t219;
+    let t226 = t40 * t220 + t41 * t221 + t42 * t222;
+    let t227 = t44 * t220 + t45 * t221 + t46 * t222;
+    let t228 = t44 * (p.i4xx * t44 + p.i4xy * t45 + p.i4xz * t46)
+        + t45 * (p.i4xy * t44 + p.i4yy * t45 + p.i4yz * t46)
+        + t46 * (p.i4xz * t44 + p.i4yz * t45 + p.i4zz * t46);
+    let t229 = p.m4 * t214;
+    let t230 = p.m4 * t215;
+    let t231 = p.m4 * t216;
+    let t232 = p.m4 * (t214 * t214 + t215 * t215 + t216 * t216);
+    let t233 = t223 - t214 * t229 + t232;
+    let t234 = t224 - t215 * t229;
+    let t235 = t225 - t216 * t229;
+    let t236 = t226 + t232 - t215 * t230;
+    let t237 = t227 - t216 * t230;
+    let t238 = t228 + t232 - t216 * t231;
+    let t239 = t205 + t203 * t216 - t204 * t215;
+    let t240 = t206 + t204 * t214 - t202 * t216;
+    let t241 = t207 + t202 * t215 - t203 * t214;
+    let t242 = t203 * t225;
+    let t243 = t204 * t224;
+    let t244 = t202 * t227;
+    let t245 = p.m4 * t239;
+    let t246 = p.m4 * t240;
+    let t247 = p.m4 * t241;
+    let t248 = p.m4 * (t214 * t239 + t215 * t240 + t216 * t241);
+    let t249 = t45 * t53 - t41 * t56;
+    let t250 = t37 * t56 - t45 * t50;
+    let t251 = t41 * t50 - t37 * t53;
+    let t252 = t202 + dq5 * t37;
+    let t253 = t203 + dq5 * t41;
+    let t254 = t204 + dq5 * t45;
+    let t255 = t205 + dq5 * t249;
+    let t256 = t206 + dq5 * t250;
+    let t257 = t207 + dq5 * t251;
+    let t258 = t45 * t253 - t41 * t254;
+    let t259 = t37 * t254 - t45 * t252;
+    let t260 = t41 * t252 - t37 * t253;
+    let t261 = t251 * t253 - t250 * t254 + t45 * t256 - t41 * t257;
+    let t262 = t249 * t254 - t251 * t252 + t37 * t257 - t45 * t255;
+    let t263 = t250 * t252 - t249 * t253 + t41 * t255 - t37 * t256;
+    let t264 = t50 + p.c5x * t48 + p.c5y * t49 + p.c5z * t37;
+    let t265 = t53 + p.c5x * t51 + p.c5y * t52 + p.c5z * t41;
+    let t266 = t56 + p.c5x * t54 + p.c5y * t55 + p.c5z * t45;
+    let t267 = p.i5xx * t48 + p.i5xy * t49 + p.i5xz * t37;
+    let t268 = p.i5xy * t48 + p.i5yy * t49 + p.i5yz * t37;
+    let t269 = p.i5xz * t48 + p.i5yz * t49 + p.i5zz * t37;
+    let t270 = p.i5xx * t51 + p.i5xy * t52 + p.i5xz * t41;
+    let t271 = p.i5xy * t51 + p.i5yy * t52 + p.i5yz * t41;
+    let t272 = p.i5xz * t51 + p.i5yz * t52 + p.i5zz * t41;
+    let t273 = t48 * t267 + t49 * t268 + t37 * t269;
+    let t274 = t51 * t267 + t52 * t268 + t41 * t269;
+    let t275 = t54 * t267 + t55 * t268 + t45 * t269;
+    let t276 = t51 * t270 + t52 * t271 + t41 * t272;
+    let t277 = t54 * t270 + t55 * t271 + t45 * t272;
+    let t278 = t54 * (p.i5xx * t54 + p.i5xy * t55 + p.i5xz * t45)
+        + t55 * (p.i5xy * t54 + p.i5yy * t55 + p.i5yz * t45)
+        + t45 * (p.i5xz * t54 + p.i5yz * t55 + p.i5zz * t45);
+    let t279 = p.m5 * t264;
+    let t280 = p.m5 * t265;
+    let t281 = p.m5 * t266;
+    let t282 = p.m5 * (t264 * t264 + t265 * t265 + t266 * t266);
+    let t283 = t273 - t264 * t279 + t282;
+    let t284 = t274 - t265 * t279;
+    let t285 = t275 - t266 * t279;
+    let t286 = t276 + t282 - t265 * t280;
+    let t287 = t277 - t266 * t280;
+    let t288 = t278 + t282 - t266 * t281;
+    let t289 = t255 + t253 * t266 - t254 * t265;
+    let t290 = t256 + t254 * t264 - t252 * t266;
+    let t291 = t257 + t252 * t265 - t253 * t264;
+    let t292 = t253 * t275;
+    let t293 = t254 * t274;
+    let t294 = t252 * t277;
+    let t295 = p.m5 * t289;
+    let t296 = p.m5 * t290;
+    let t297 = p.m5 * t291;
+    let t298 = p.m5 * (t264 * t289 + t265 * t290 + t266 * t291);
+    let t299 = t53 * t65 - t56 * t62;
+    let t300 = t56 * t59 - t50 * t65;
+    let t301 = t50 * t62 - t53 * t59;
+    let t302 = t252 + dq6 * t59;
+    let t303 = t253 + dq6 * t62;
+    let t304 = t254 + dq6 * t65;
+    let t305 = t255 + dq6 * t299;
+    let t306 = t256 + dq6 * t300;
+    let t307 = t257 + dq6 * t301;
+    let t308 = t65 * t303 - t62 * t304;
+    let t309 = t59 * t304 - t65 * t302;
+    let t310 = t62 * t302 - t59 * t303;
+    let t311 = t301 * t303 - t300 * t304 + t65 * t306 - t62 * t307;
+    let t312 = t299 * t304 - t301 * t302 + t59 * t307 - t65 * t305;
+    let t313 = t300 * t302 - t299 * t303 + t62 * t305 - t59 * t306;
+    let t314 = t50 + p.c6x * t57 + p.c6y * t58 + p.c6z * t59;
+    let t315 = t53 + p.c6x * t60 + p.c6y * t61 + p.c6z * t62;
+    let t316 = t56 + p.c6x * t63 + p.c6y * t64 + p.c6z * t65;
+    let t317 = p.i6xx * t57 + p.i6xy * t58 + p.i6xz * t59;
+    let t318 = p.i6xy * t57 + p.i6yy * t58 + p.i6yz * t59;
+    let t319 = p.i6xz * t57 + p.i6yz * t58 + p.i6zz * t59;
+    let t320 = p.i6xx * t60 + p.i6xy * t61 + p.i6xz * t62;
+    let t321 = p.i6xy * t60 + p.i6yy * t61 + p.i6yz * t62;
+    let t322 = p.i6xz * t60 + p.i6yz * t61 + p.i6zz * t62;
+    let t323 = t57 * t317 + t58 * t318 + t59 * t319;
+    let t324 = t60 * t317 + t61 * t318 + t62 * t319;
+    let t325 = t63 * t317 + t64 * t318 + t65 * t319;
+    let t326 = t60 * t320 + t61 * t321 + t62 * t322;
+    let t327 = t63 * t320 + t64 * t321 + t65 * t322;
+    let t328 = t63 * (p.i6xx * t63 + p.i6xy * t64 + p.i6xz * t65)
+        + t64 * (p.i6xy * t63 + p.i6yy * t64 + p.i6yz * t65)
+        + t65 * (p.i6xz * t63 + p.i6yz * t64 + p.i6zz * t65);
+    let t329 = p.m6 * t314;
+    let t330 = p.m6 * t315;
+    let t331 = p.m6 * t316;
+    let t332 = p.m6 * (t314 * t314 + t315 * t315 + t316 * t316);
+    let t333 = t323 - t314 * t329 + t332;
+    let t334 = t324 - t315 * t329;
+    let t335 = t325 - t316 * t329;
+    let t336 = t326 + t332 - t315 * t330;
+    let t337 = t327 - t316 * t330;
+    let t338 = t328 + t332 - t316 * t331;
+    let t339 = t305 + t303 * t316 - t304 * t315;
+    let t340 = t306 + t304 * t314 - t302 * t316;
+    let t341 = t307 + t302 * t315 - t303 * t314;
+    let t342 = t303 * t325;
+    let t343 = t304 * t324;
+    let t344 = t302 * t327;
+    let t345 = p.m6 * t339;
+    let t346 = p.m6 * t340;
+    let t347 = p.m6 * t341;
+    let t348 = p.m6 * (t314 * t339 + t315 * t340 + t316 * t341);
+    let t349 = t73 * t76 - t72 * t77;
+    let t350 = t68 * t77 - t69 * t76;
+    let t351 = t69 * t72 - t68 * t73;
+    let t352 = t302 + dq7 * t68;
+    let t353 = t303 + dq7 * t72;
+    let t354 = t304 + dq7 * t76;
+    let t355 = t305 + dq7 * t349;
+    let t356 = t306 + dq7 * t350;
+    let t357 = t307 + dq7 * t351;
+    let t358 = t76 * t353 - t72 * t354;
+    let t359 = t68 * t354 - t76 * t352;
+    let t360 = t72 * t352 - t68 * t353;
+    let t361 = t351 * t353 - t350 * t354 + t76 * t356 - t72 * t357;
+    let t362 = t349 * t354 - t351 * t352 + t68 * t357 - t76 * t355;
+    let t363 = t350 * t352 - t349 * t353 + t72 * t355 - t68 * t356;
+    let t364 = t69 + p.c7x * t66 + p.c7y * t67 + p.c7z * t68;
+    let t365 = t73 + p.c7x * t70 + p.c7y * t71 + p.c7z * t72;
+    let t366 = t77 + p.c7x * t74 + p.c7y * t75 + p.c7z * t76;
+    let t367 = p.i7xx * t66 + p.i7xy * t67 + p.i7xz * t68;
+    let t368 = p.i7xy * t66 + p.i7yy * t67 + p.i7yz * t68;
+    let t369 = p.i7xz * t66 + p.i7yz * t67 + p.i7zz * t68;
+    let t370 = p.i7xx * t70 + p.i7xy * t71 + p.i7xz * t72;
+    let t371 = p.i7xy * t70 + p.i7yy * t71 + p.i7yz * t72;
+    let t372 = p.i7xz * t70 + p.i7yz * t71 + p.i7zz * t72;
+    let t373 = t66 * t367 + t67 * t368 + t68 * t369;
+    let t374 = t70 * t367 + t71 * t368 + t72 * t369;
+    let t375 = t74 * t367 + t75 * t368 + t76 * t369;
+    let t376 = t70 * t370 + t71 * t371 + t72 * t372;
+    let t377 = t74 * t370 + t75 * t371 + t76 * t372;
+    let t378 = t74 * (p.i7xx * t74 + p.i7xy * t75 + p.i7xz * t76)
+        + t75 * (p.i7xy * t74 + p.i7yy * t75 + p.i7yz * t76)
+        + t76 * (p.i7xz * t74 + p.i7yz * t75 + p.i7zz * t76);
+    let t379 = p.m7 * t364;
+    let t380 = p.m7 * t365;
+    let t381 = p.m7 * t366;
+    let t382 = p.m7 * (t364 * t364 + t365 * t365 + t366 * t366);
+    let t383 = t373 - t364 * t379 + t382;
+    let t384 = t374 - t365 * t379;
+    let t385 = t375 - t366 * t379;
+    let t386 = t376 + t382 - t365 * t380;
+    let t387 = t377 - t366 * t380;
+    let t388 = t378 + t382 - t366 * t381;
+    let t389 = t355 + t353 * t366 - t354 * t365;
+    let t390 = t356 + t354 * t364 - t352 * t366;
+    let t391 = t357 + t352 * t365 - t353 * t364;
+    let t392 = t353 * t375;
+    let t393 = t354 * t374;
+    let t394 = t352 * t377;
+    let t395 = p.m7 * t389;
+    let t396 = p.m7 * t390;
+    let t397 = p.m7 * t391;
+    let t398 = p.m7 * (t364 * t389 + t365 * t390 + t366 * t391);
+    let t399 = 2.0 * t392 - 2.0 * t393 + 2.0 * t398 - 2.0 * t364 * t395;
+    let t400 = t354 * t373 - t352 * t375 + t353 * t377 - t354 * t376 - t365 * t395
+        - t364 * t396;
+    let t401 = t352 * t374 - t353 * t373 + t353 * t378 - t354 * t377 - t366 * t395
+        - t364 * t397;
+    let t402 = 2.0 * t393 - 2.0 * t394 + 2.0 * t398 - 2.0 * t365 * t396;
+    let t403 = t352 * t376 - t353 * t374 + t354 * t375 - t352 * t378 - t366 * t396
+        - t365 * t397;
+    let t404 = 2.0 * t394 - 2.0 * t392 + 2.0 * t398 - 2.0 * t366 * t397;
+    let t405 = t352 * t383 + t353 * t384 + t354 * t385 + t357 * t380 - t356 * t381;
+    let t406 = t352 * t384 + t353 * t386 + t354 * t387 + t355 * t381 - t357 * t379;
+    let t407 = t352 * t385 + t353 * t387 + t354 * t388 + t356 * t379 - t355 * t380;
+    let t408 = p.m7 * t355 - t354 * t380 + t353 * t381;
+    let t409 = p.m7 * t356 - t352 * t381 + t354 * t379;
+    let t410 = p.m7 * t357 - t353 * t379 + t352 * t380;
+    let t411 = t68 * t383 + t72 * t384 + t76 * t385 + t351 * t380 - t350 * t381;
+    let t412 = t68 * t384 + t72 * t386 + t76 * t387 + t349 * t381 - t351 * t379;
+    let t413 = t68 * t385 + t72 * t387 + t76 * t388 + t350 * t379 - t349 * t380;
+    let t414 = p.m7 * t349 - t76 * t380 + t72 * t381;
+    let t415 = p.m7 * t350 - t68 * t381 + t76 * t379;
+    let t416 = p.m7 * t351 - t72 * t379 + t68 * t380;
+    let t417 = t68 * t399;
+    let t418 = t72 * t400;
+    let t419 = t76 * t401;
+    let t420 = t68 * t400;
+    let t421 = t72 * t402;
+    let t422 = t76 * t403;
+    let t423 = t68 * t401;
+    let t424 = t72 * t403;
+    let t425 = t76 * t404;
+    let t426 = t351 * t396;
+    let t427 = t350 * t397;
+    let t428 = t349 * t397;
+    let t429 = t351 * t395;
+    let t430 = t350 * t395;
+    let t431 = t349 * t396;
+    let t432 = t76 * t396;
+    let t433 = t72 * t397;
+    let t434 = t68 * t397;
+    let t435 = t76 * t395;
+    let t436 = t72 * t395;
+    let t437 = t68 * t396;
+    let t438 = t72 * t407;
+    let t439 = t76 * t406;
+    let t440 = t76 * t405;
+    let t441 = t68 * t407;
+    let t442 = t68 * t406;
+    let t443 = t72 * t405;
+    let t444 = t350 * t410;
+    let t445 = t351 * t409;
+    let t446 = t351 * t408;
+    let t447 = t349 * t410;
+    let t448 = t349 * t409;
+    let t449 = t350 * t408;
+    let t450 = t72 * t410;
+    let t451 = t76 * t409;
+    let t452 = t76 * t408;
+    let t453 = t68 * t410;
+    let t454 = t68 * t409;
+    let t455 = t72 * t408;
+    let t456 = t358 * t383 + t359 * t384 + t360 * t385 + t363 * t380 - t362 * t381
+        + 0.5 * t417 + 0.5 * t418 + 0.5 * t419 + 0.5 * t426 - 0.5 * t427 + 0.5 * t438
+        - 0.5 * t439 + 0.5 * t444 - 0.5 * t445;
+    let t457 = t358 * t384 + t359 * t386 + t360 * t387 + t361 * t381 - t363 * t379
+        + 0.5 * t420 + 0.5 * t421 + 0.5 * t422 + 0.5 * t428 - 0.5 * t429 + 0.5 * t440
+        - 0.5 * t441 + 0.5 * t446 - 0.5 * t447;
+    let t458 = t358 * t385 + t359 * t387 + t360 * t388 + t362 * t379 - t361 * t380
+        + 0.5 * t423 + 0.5 * t424 + 0.5 * t425 + 0.5 * t430 - 0.5 * t431 + 0.5 * t442
+        - 0.5 * t443 + 0.5 * t448 - 0.5 * t449;
+    let t459 = p.m7 * t361 - t360 * t380 + t359 * t381 - 0.5 * t432 + 0.5 * t433
+        + 0.5 * t450 - 0.5 * t451;
+    let t460 = p.m7 * t362 - t358 * t381 + t360 * t379 - 0.5 * t434 + 0.5 * t435
+        + 0.5 * t452 - 0.5 * t453;
+    let t461 = p.m7 * t363 - t359 * t379 + t358 * t380 - 0.5 * t436 + 0.5 * t437
+        + 0.5 * t454 - 0.5 * t455;
+    let t462 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 + 0.5 * t426 - 0.5 * t427
+        - 0.5 * t438 + 0.5 * t439 - 0.5 * t444 + 0.5 * t445;
+    let t463 = 0.5 * t420 + 0.5 * t421 + 0.5 * t422 + 0.5 * t428 - 0.5 * t429
+        - 0.5 * t440 + 0.5 * t441 - 0.5 * t446 + 0.5 * t447;
+    let t464 = 0.5 * t423 + 0.5 * t424 + 0.5 * t425 + 0.5 * t430 - 0.5 * t431
+        - 0.5 * t442 + 0.5 * t443 - 0.5 * t448 + 0.5 * t449;
+    let t465 = 0.5 * t433 - 0.5 * t432 - 0.5 * t450 + 0.5 * t451;
+    let t466 = 0.5 * t435 - 0.5 * t434 - 0.5 * t452 + 0.5 * t453;
+    let t467 = 0.5 * t437 - 0.5 * t436 - 0.5 * t454 + 0.5 * t455;
+    let t468 = p.m6 + p.m7;
+    let t469 = t329 + t379;
+    let t470 = t330 + t380;
+    let t471 = t331 + t381;
+    let t472 = t333 + t383;
+    let t473 = t334 + t384;
+    let t474 = t335 + t385;
+    let t475 = t336 + t386;
+    let t476 = t337 + t387;
+    let t477 = t338 + t388;
+    let t478 = t345 + t395;
+    let t479 = t346 + t396;
+    let t480 = t347 + t397;
+    let t481 = (2.0 * t342 - 2.0 * t343 + 2.0 * t348 - 2.0 * t314 * t345) + t399;
+    let t482 = (t304 * t323 - t302 * t325 + t303 * t327 - t304 * t326 - t315 * t345
+        - t314 * t346) + t400;
+    let t483 = (t302 * t324 - t303 * t323 + t303 * t328 - t304 * t327 - t316 * t345
+        - t314 * t347) + t401;
+    let t484 = (2.0 * t343 - 2.0 * t344 + 2.0 * t348 - 2.0 * t315 * t346) + t402;
+    let t485 = (t302 * t326 - t303 * t324 + t304 * t325 - t302 * t328 - t316 * t346
+        - t315 * t347) + t403;
+    let t486 = (2.0 * t344 - 2.0 * t342 + 2.0 * t348 - 2.0 * t316 * t347) + t404;
+    let t487 = (t302 * t333 + t303 * t334 + t304 * t335 + t307 * t330 - t306 * t331)
+        + t405;
+    let t488 = (t302 * t334 + t303 * t336 + t304 * t337 + t305 * t331 - t307 * t329)
+        + t406;
+    let t489 = (t302 * t335 + t303 * t337 + t304 * t338 + t306 * t329 - t305 * t330)
+        + t407;
+    let t490 = (p.m6 * t305 - t304 * t330 + t303 * t331) + t408;
+    let t491 = (p.m6 * t306 - t302 * t331 + t304 * t329) + t409;
+    let t492 = (p.m6 * t307 - t303 * t329 + t302 * t330) + t410;
+    let t493 = t59 * t472 + t62 * t473 + t65 * t474 + t301 * t470 - t300 * t471;
+    let t494 = t59 * t473 + t62 * t475 + t65 * t476 + t299 * t471 - t301 * t469;
+    let t495 = t59 * t474 + t62 * t476 + t65 * t477 + t300 * t469 - t299 * t470;
+    let t496 = t299 * t468 - t65 * t470 + t62 * t471;
+    let t497 = t300 * t468 - t59 * t471 + t65 * t469;
+    let t498 = t301 * t468 - t62 * t469 + t59 * t470;
+    let t499 = t59 * t481;
+    let t500 = t62 * t482;
+    let t501 = t65 * t483;
+    let t502 = t59 * t482;
+    let t503 = t62 * t484;
+    let t504 = t65 * t485;
+    let t505 = t59 * t483;
+    let t506 = t62 * t485;
+    let t507 = t65 * t486;
+    let t508 = t301 * t479;
+    let t509 = t300 * t480;
+    let t510 = t299 * t480;
+    let t511 = t301 * t478;
+    let t512 = t300 * t478;
+    let t513 = t299 * t479;
+    let t514 = t65 * t479;
+    let t515 = t62 * t480;
+    let t516 = t59 * t480;
+    let t517 = t65 * t478;
+    let t518 = t62 * t478;
+    let t519 = t59 * t479;
+    let t520 = t62 * t489;
+    let t521 = t65 * t488;
+    let t522 = t65 * t487;
+    let t523 = t59 * t489;
+    let t524 = t59 * t488;
+    let t525 = t62 * t487;
+    let t526 = t300 * t492;
+    let t527 = t301 * t491;
+    let t528 = t301 * t490;
+    let t529 = t299 * t492;
+    let t530 = t299 * t491;
+    let t531 = t300 * t490;
+    let t532 = t62 * t492;
+    let t533 = t65 * t491;
+    let t534 = t65 * t490;
+    let t535 = t59 * t492;
+    let t536 = t59 * t491;
+    let t537 = t62 * t490;
+    let t538 = t308 * t472 + t309 * t473 + t310 * t474 + t313 * t470 - t312 * t471
+        + 0.5 * t499 + 0.5 * t500 + 0.5 * t501 + 0.5 * t508 - 0.5 * t509 + 0.5 * t520
+        - 0.5 * t521 + 0.5 * t526 - 0.5 * t527;
+    let t539 = t308 * t473 + t309 * t475 + t310 * t476 + t311 * t471 - t313 * t469
+        + 0.5 * t502 + 0.5 * t503 + 0.5 * t504 + 0.5 * t510 - 0.5 * t511 + 0.5 * t522
+        - 0.5 * t523 + 0.5 * t528 - 0.5 * t529;
+    let t540 = t308 * t474 + t309 * t476 + t310 * t477 + t312 * t469 - t311 * t470
+        + 0.5 * t505 + 0.5 * t506 + 0.5 * t507 + 0.5 * t512 - 0.5 * t513 + 0.5 * t524
+        - 0.5 * t525 + 0.5 * t530 - 0.5 * t531;
+    let t541 = t311 * t468 - t310 * t470 + t309 * t471 - 0.5 * t514 + 0.5 * t515
+        + 0.5 * t532 - 0.5 * t533;
+    let t542 = t312 * t468 - t308 * t471 + t310 * t469 - 0.5 * t516 + 0.5 * t517
+        + 0.5 * t534 - 0.5 * t535;
+    let t543 = t313 * t468 - t309 * t469 + t308 * t470 - 0.5 * t518 + 0.5 * t519
+        + 0.5 * t536 - 0.5 * t537;
+    let t544 = 0.5 * t499 + 0.5 * t500 + 0.5 * t501 + 0.5 * t508 - 0.5 * t509
+        - 0.5 * t520 + 0.5 * t521 - 0.5 * t526 + 0.5 * t527;
+    let t545 = 0.5 * t502 + 0.5 * t503 + 0.5 * t504 + 0.5 * t510 - 0.5 * t511
+        - 0.5 * t522 + 0.5 * t523 - 0.5 * t528 + 0.5 * t529;
+    let t546 = 0.5 * t505 + 0.5 * t506 + 0.5 * t507 + 0.5 * t512 - 0.5 * t513
+        - 0.5 * t524 + 0.5 * t525 - 0.5 * t530 + 0.5 * t531;
+    let t547 = 0.5 * t515 - 0.5 * t514 - 0.5 * t532 + 0.5 * t533;
+    let t548 = 0.5 * t517 - 0.5 * t516 - 0.5 * t534 + 0.5 * t535;
+    let t549 = 0.5 * t519 - 0.5 * t518 - 0.5 * t536 + 0.5 * t537;
+    let t550 = p.m5 + t468;
+    let t551 = t279 + t469;
+    let t552 = t280 + t470;
+    let t553 = t281 + t471;
+    let t554 = t283 + t472;
+    let t555 = t284 + t473;
+    let t556 = t285 + t474;
+    let t557 = t286 + t475;
+    let t558 = t287 + t476;
+    let t559 = t288 + t477;
+    let t560 = t295 + t478;
+    let t561 = t296 + t479;
+    let t562 = t297 + t480;
+    let t563 = (2.0 * t292 - 2.0 * t293 + 2.0 * t298 - 2.0 * t264 * t295) + t481;
+    let t564 = (t254 * t273 - t252 * t275 + t253 * t277 - t254 * t276 - t265 * t295
+        - t264 * t296) + t482;
+    let t565 = (t252 * t274 - t253 * t273 + t253 * t278 - t254 * t277 - t266 * t295
+        - t264 * t297) + t483;
+    let t566 = (2.0 * t293 - 2.0 * t294 + 2.0 * t298 - 2.0 * t265 * t296) + t484;
+    let t567 = (t252 * t276 - t253 * t274 + t254 * t275 - t252 * t278 - t266 * t296
+        - t265 * t297) + t485;
+    let t568 = (2.0 * t294 - 2.0 * t292 + 2.0 * t298 - 2.0 * t266 * t297) + t486;
+    let t569 = (t252 * t283 + t253 * t284 + t254 * t285 + t257 * t280 - t256 * t281)
+        + t487;
+    let t570 = (t252 * t284 + t253 * t286 + t254 * t287 + t255 * t281 - t257 * t279)
+        + t488;
+    let t571 = (t252 * t285 + t253 * t287 + t254 * t288 + t256 * t279 - t255 * t280)
+        + t489;
+    let t572 = (p.m5 * t255 - t254 * t280 + t253 * t281) + t490;
+    let t573 = (p.m5 * t256 - t252 * t281 + t254 * t279) + t491;
+    let t574 = (p.m5 * t257 - t253 * t279 + t252 * t280) + t492;
+    let t575 = t37 * t554 + t41 * t555 + t45 * t556 + t251 * t552 - t250 * t553;
+    let t576 = t37 * t555 + t41 * t557 + t45 * t558 + t249 * t553 - t251 * t551;
+    let t577 = t37 * t556 + t41 * t558 + t45 * t559 + t250 * t551 - t249 * t552;
+    let t578 = t249 * t550 - t45 * t552 + t41 * t553;
+    let t579 = t250 * t550 - t37 * t553 + t45 * t551;
+    let t580 = t251 * t550 - t41 * t551 + t37 * t552;
+    let t581 = t37 * t563;
+    let t582 = t41 * t564;
+    let t583 = t45 * t565;
+    let t584 = t37 * t564;
+    let t585 = t41 * t566;
+    let t586 = t45 * t567;
+    let t587 = t37 * t565;
+    let t588 = t41 * t567;
+    let t589 = t45 * t568;
+    let t590 = t251 * t561;
+    let t591 = t250 * t562;
+    let t592 = t249 * t562;
+    let t593 = t251 * t560;
+    let t594 = t250 * t560;
+    let t595 = t249 * t561;
+    let t596 = t45 * t561;
+    let t597 = t41 * t562;
+    let t598 = t37 * t562;
+    let t599 = t45 * t560;
+    let t600 = t41 * t560;
+    let t601 = t37 * t561;
+    let t602 = t41 * t571;
+    let t603 = t45 * t570;
+    let t604 = t45 * t569;
+    let t605 = t37 * t571;
+    let t606 = t37 * t570;
+    let t607 = t41 * t569;
+    let t608 = t250 * t574;
+    let t609 = t251 * t573;
+    let t610 = t251 * t572;
+    let t611 = t249 * t574;
+    let t612 = t249 * t573;
+    let t613 = t250 * t572;
+    let t614 = t41 * t574;
+    let t615 = t45 * t573;
+    let t616 = t45 * t572;
+    let t617 = t37 * t574;
+    let t618 = t37 * t573;
+    let t619 = t41 * t572;
+    let t620 = t258 * t554 + t259 * t555 + t260 * t556 + t263 * t552 - t262 * t553
+        + 0.5 * t581 + 0.5 * t582 + 0.5 * t583 + 0.5 * t590 - 0.5 * t591 + 0.5 * t602
+        - 0.5 * t603 + 0.5 * t608 - 0.5 * t609;
+    let t621 = t258 * t555 + t259 * t557 + t260 * t558 + t261 * t553 - t263 * t551
+        + 0.5 * t584 + 0.5 * t585 + 0.5 * t586 + 0.5 * t592 - 0.5 * t593 + 0.5 * t604
+        - 0.5 * t605 + 0.5 * t610 - 0.5 * t611;
+    let t622 = t258 * t556 + t259 * t558 + t260 * t559 + t262 * t551 - t261 * t552
+        + 0.5 * t587 + 0.5 * t588 + 0.5 * t589 + 0.5 * t594 - 0.5 * t595 + 0.5 * t606
+        - 0.5 * t607 + 0.5 * t612 - 0.5 * t613;
+    let t623 = t261 * t550 - t260 * t552 + t259 * t553 - 0.5 * t596 + 0.5 * t597
+        + 0.5 * t614 - 0.5 * t615;
+    let t624 = t262 * t550 - t258 * t553 + t260 * t551 - 0.5 * t598 + 0.5 * t599
+        + 0.5 * t616 - 0.5 * t617;
+    let t625 = t263 * t550 - t259 * t551 + t258 * t552 - 0.5 * t600 + 0.5 * t601
+        + 0.5 * t618 - 0.5 * t619;
+    let t626 = 0.5 * t581 + 0.5 * t582 + 0.5 * t583 + 0.5 * t590 - 0.5 * t591
+        - 0.5 * t602 + 0.5 * t603 - 0.5 * t608 + 0.5 * t609;
+    let t627 = 0.5 * t584 + 0.5 * t585 + 0.5 * t586 + 0.5 * t592 - 0.5 * t593
+        - 0.5 * t604 + 0.5 * t605 - 0.5 * t610 + 0.5 * t611;
+    let t628 = 0.5 * t587 + 0.5 * t588 + 0.5 * t589 + 0.5 * t594 - 0.5 * t595
+        - 0.5 * t606 + 0.5 * t607 - 0.5 * t612 + 0.5 * t613;
+    let t629 = 0.5 * t597 - 0.5 * t596 - 0.5 * t614 + 0.5 * t615;
+    let t630 = 0.5 * t599 - 0.5 * t598 - 0.5 * t616 + 0.5 * t617;
+    let t631 = 0.5 * t601 - 0.5 * t600 - 0.5 * t618 + 0.5 * t619;
+    let t632 = p.m4 + t550;
+    let t633 = t229 + t551;
+    let t634 = t230 + t552;
+    let t635 = t231 + t553;
+    let t636 = t233 + t554;
+    let t637 = t234 + t555;
+    let t638 = t235 + t556;
+    let t639 = t236 + t557;
+    let t640 = t237 + t558;
+    let t641 = t238 + t559;
+    let t642 = t245 + t560;
+    let t643 = t246 + t561;
+    let t644 = t247 + t562;
+    let t645 = (2.0 * t242 - 2.0 * t243 + 2.0 * t248 - 2.0 * t214 * t245) + t563;
+    let t646 = (t204 * t223 - t202 * t225 + t203 * t227 - t204 * t226 - t215 * t245
+        - t214 * t246) + t564;
+    let t647 = (t202 * t224 - t203 * t223 + t203 * t228 - t204 * t227 - t216 * t245
+        - t214 * t247) + t565;
+    let t648 = (2.0 * t243 - 2.0 * t244 + 2.0 * t248 - 2.0 * t215 * t246) + t566;
+    let t649 = (t202 * t226 - t203 * t224 + t204 * t225 - t202 * t228 - t216 * t246
+        - t215 * t247) + t567;
+    let t650 = (2.0 * t244 - 2.0 * t242 + 2.0 * t248 - 2.0 * t216 * t247) + t568;
+    let t651 = (t202 * t233 + t203 * t234 + t204 * t235 + t207 * t230 - t206 * t231)
+        + t569;
+    let t652 = (t202 * t234 + t203 * t236 + t204 * t237 + t205 * t231 - t207 * t229)
+        + t570;
+    let t653 = (t202 * t235 + t203 * t237 + t204 * t238 + t206 * t229 - t205 * t230)
+        + t571;
+    let t654 = (p.m4 * t205 - t204 * t230 + t203 * t231) + t572;
+    let t655 = (p.m4 * t206 - t202 * t231 + t204 * t229) + t573;
+    let t656 = (p.m4 * t207 - t203 * t229 + t202 * t230) + t574;
+    let t657 = t38 * t636 + t42 * t637 + t46 * t638 + t201 * t634 - t200 * t635;
+    let t658 = t38 * t637 + t42 * t639 + t46 * t640 + t199 * t635 - t201 * t633;
+    let t659 = t38 * t638 + t42 * t640 + t46 * t641 + t200 * t633 - t199 * t634;
+    let t660 = t199 * t632 - t46 * t634 + t42 * t635;
+    let t661 = t200 * t632 - t38 * t635 + t46 * t633;
+    let t662 = t201 * t632 - t42 * t633 + t38 * t634;
+    let t663 = t38 * t645;
+    let t664 = t42 * t646;
+    let t665 = t46 * t647;
+    let t666 = t38 * t646;
+    let t667 = t42 * t648;
+    let t668 = t46 * t649;
+    let t669 = t38 * t647;
+    let t670 = t42 * t649;
+    let t671 = t46 * t650;
+    let t672 = t201 * t643;
+    let t673 = t200 * t644;
+    let t674 = t199 * t644;
+    let t675 = t201 * t642;
+    let t676 = t200 * t642;
+    let t677 = t199 * t643;
+    let t678 = t46 * t643;
+    let t679 = t42 * t644;
+    let t680 = t38 * t644;
+    let t681 = t46 * t642;
+    let t682 = t42 * t642;
+    let t683 = t38 * t643;
+    let t684 = t42 * t653;
+    let t685 = t46 * t652;
+    let t686 = t46 * t651;
+    let t687 = t38 * t653;
+    let t688 = t38 * t652;
+    let t689 = t42 * t651;
+    let t690 = t200 * t656;
+    let t691 = t201 * t655;
+    let t692 = t201 * t654;
+    let t693 = t199 * t656;
+    let t694 = t199 * t655;
+    let t695 = t200 * t654;
+    let t696 = t42 * t656;
+    let t697 = t46 * t655;
+    let t698 = t46 * t654;
+    let t699 = t38 * t656;
+    let t700 = t38 * t655;
+    let t701 = t42 * t654;
+    let t702 = t208 * t636 + t209 * t637 + t210 * t638 + t213 * t634 - t212 * t635
+        + 0.5 * t663 + 0.5 * t664 + 0.5 * t665 + 0.5 * t672 - 0.5 * t673 + 0.5 * t684
+        - 0.5 * t685 + 0.5 * t690 - 0.5 * t691;
+    let t703 = t208 * t637 + t209 * t639 + t210 * t640 + t211 * t635 - t213 * t633
+        + 0.5 * t666 + 0.5 * t667 + 0.5 * t668 + 0.5 * t674 - 0.5 * t675 + 0.5 * t686
+        - 0.5 * t687 + 0.5 * t692 - 0.5 * t693;
+    let t704 = t208 * t638 + t209 * t640 + t210 * t641 + t212 * t633 - t211 * t634
+        + 0.5 * t669 + 0.5 * t670 + 0.5 * t671 + 0.5 * t676 - 0.5 * t677 + 0.5 * t688
+        - 0.5 * t689 + 0.5 * t694 - 0.5 * t695;
+    let t705 = t211 * t632 - t210 * t634 + t209 * t635 - 0.5 * t678 + 0.5 * t679
+        + 0.5 * t696 - 0.5 * t697;
+    let t706 = t212 * t632 - t208 * t635 + t210 * t633 - 0.5 * t680 + 0.5 * t681
+        + 0.5 * t698 - 0.5 * t699;
+    let t707 = 0.5 * t663 + 0.5 * t664 + 0.5 * t665 + 0.5 * t672 - 0.5 * t673
+        - 0.5 * t684 + 0.5 * t685 - 0.5 * t690 + 0.5 * t691;
+    let t708 = 0.5 * t666 + 0.5 * t667 + 0.5 * t668 + 0.5 * t674 - 0.5 * t675
+        - 0.5 * t686 + 0.5 * t687 - 0.5 * t692 + 0.5 * t693;
+    let t709 = 0.5 * t669 + 0.5 * t670 + 0.5 * t671 + 0.5 * t676 - 0.5 * t677
+        - 0.5 * t688 + 0.5 * t689 - 0.5 * t694 + 0.5 * t695;
+    let t710 = 0.5 * t679 - 0.5 * t678 - 0.5 * t696 + 0.5 * t697;
+    let t711 = 0.5 * t681 - 0.5 * t680 - 0.5 * t698 + 0.5 * t699;
+    let t712 = 0.5 * t683 - 0.5 * t682 - 0.5 * t700 + 0.5 * t701;
+    let t713 = p.m3 + t632;
+    let t714 = t179 + t633;
+    let t715 = t180 + t634;
+    let t716 = t181 + t635;
+    let t717 = t183 + t636;
+    let t718 = t184 + t637;
+    let t719 = t185 + t638;
+    let t720 = t186 + t639;
+    let t721 = t187 + t640;
+    let t722 = t188 + t641;
+    let t723 = t195 + t642;
+    let t724 = t196 + t643;
+    let t725 = t197 + t644;
+    let t726 = (2.0 * t192 - 2.0 * t193 + 2.0 * t198 - 2.0 * t164 * t195) + t645;
+    let t727 = (t154 * t173 - t152 * t175 + t153 * t177 - t154 * t176 - t165 * t195
+        - t164 * t196) + t646;
+    let t728 = (t152 * t174 - t153 * t173 + t153 * t178 - t154 * t177 - t166 * t195
+        - t164 * t197) + t647;
+    let t729 = (2.0 * t193 - 2.0 * t194 + 2.0 * t198 - 2.0 * t165 * t196) + t648;
+    let t730 = (t152 * t176 - t153 * t174 + t154 * t175 - t152 * t178 - t166 * t196
+        - t165 * t197) + t649;
+    let t731 = (2.0 * t194 - 2.0 * t192 + 2.0 * t198 - 2.0 * t166 * t197) + t650;
+    let t732 = (t152 * t183 + t153 * t184 + t154 * t185 + t157 * t180 - t156 * t181)
+        + t651;
+    let t733 = (t152 * t184 + t153 * t186 + t154 * t187 + t155 * t181 - t157 * t179)
+        + t652;
+    let t734 = (t152 * t185 + t153 * t187 + t154 * t188 + t156 * t179 - t155 * t180)
+        + t653;
+    let t735 = (p.m3 * t155 - t154 * t180 + t153 * t181) + t654;
+    let t736 = (p.m3 * t156 - t152 * t181 + t154 * t179) + t655;
+    let t737 = (p.m3 * t157 - t153 * t179 + t152 * t180) + t656;
+    let t738 = t26 * t717 + t30 * t718 + t34 * t719 + t151 * t715 - t150 * t716;
+    let t739 = t26 * t718 + t30 * t720 + t34 * t721 + t149 * t716 - t151 * t714;
+    let t740 = t26 * t719 + t30 * t721 + t34 * t722 + t150 * t714 - t149 * t715;
+    let t741 = t149 * t713 - t34 * t715 + t30 * t716;
+    let t742 = t150 * t713 - t26 * t716 + t34 * t714;
+    let t743 = t151 * t713 - t30 * t714 + t26 * t715;
+    let t744 = t26 * t726;
+    let t745 = t30 * t727;
+    let t746 = t34 * t728;
+    let t747 = t26 * t727;
+    let t748 = t30 * t729;
+    let t749 = t34 * t730;
+    let t750 = t26 * t728;
+    let t751 = t30 * t730;
+    let t752 = t34 * t731;
+    let t753 = t151 * t724;
+    let t754 = t150 * t725;
+    let t755 = t149 * t725;
+    let t756 = t151 * t723;
+    let t757 = t150 * t723;
+    let t758 = t149 * t724;
+    let t759 = t34 * t724;
+    let t760 = t30 * t725;
+    let t761 = t26 * t725;
+    let t762 = t34 * t723;
+    let t763 = t30 * t734;
+    let t764 = t34 * t733;
+    let t765 = t34 * t732;
+    let t766 = t26 * t734;
+    let t767 = t26 * t733;
+    let t768 = t30 * t732;
+    let t769 = t150 * t737;
+    let t770 = t151 * t736;
+    let t771 = t151 * t735;
+    let t772 = t149 * t737;
+    let t773 = t149 * t736;
+    let t774 = t150 * t735;
+    let t775 = t30 * t737;
+    let t776 = t34 * t736;
+    let t777 = t34 * t735;
+    let t778 = t26 * t737;
+    let t779 = 0.5 * t744 + 0.5 * t745 + 0.5 * t746 + 0.5 * t753 - 0.5 * t754
+        - 0.5 * t763 + 0.5 * t764 - 0.5 * t769 + 0.5 * t770;
+    let t780 = 0.5 * t747 + 0.5 * t748 + 0.5 * t749 + 0.5 * t755 - 0.5 * t756
+        - 0.5 * t765 + 0.5 * t766 - 0.5 * t771 + 0.5 * t772;
+    let t781 = 0.5 * t750 + 0.5 * t751 + 0.5 * t752 + 0.5 * t757 - 0.5 * t758
+        - 0.5 * t767 + 0.5 * t768 - 0.5 * t773 + 0.5 * t774;
+    let t782 = 0.5 * t760 - 0.5 * t759 - 0.5 * t775 + 0.5 * t776;
+    let t783 = 0.5 * t762 - 0.5 * t761 - 0.5 * t777 + 0.5 * t778;
+    let t784 = p.m2 + t713;
+    let t785 = t129 + t714;
+    let t786 = t130 + t715;
+    let t787 = t131 + t716;
+    let t788 = t134 + t718;
+    let t789 = t135 + t719;
+    let t790 = t137 + t721;
+    let t791 = t138 + t722;
+    let t792 = t147 + t725;
+    let t793 = (dq1 * t123 - t105 * t125 + t106 * t127 - dq1 * t126 - t116 * t145
+        - t115 * t146) + t727;
+    let t794 = (t105 * t135 + t106 * t137 + dq1 * t138 + t108 * t129 - t107 * t130)
+        + t734;
+    let t795 = (t105 * t130 - t106 * t129) + t737;
+    let t796 = t16 * (t133 + t717) + t15 * t788 - t104 * t787;
+    let t797 = t16 * t788 + t15 * (t136 + t720) + t103 * t787;
+    let t798 = t16 * t789 + t15 * t790 + t104 * t785 - t103 * t786;
+    let t799 = t103 * t784 + t15 * t787;
+    let t800 = t104 * t784 - t16 * t787;
+    let t801 = t16
+        * ((t105 * t124 - t106 * t123 + t106 * t128 - dq1 * t127 - t117 * t145
+            - t115 * t147) + t728);
+    let t802 = t15
+        * ((t105 * t126 - t106 * t124 + dq1 * t125 - t105 * t128 - t117 * t146
+            - t116 * t147) + t730);
+    let t803 = t104 * (t145 + t723);
+    let t804 = t103 * (t146 + t724);
+    let t805 = t16 * ((t105 * t134 + t106 * t136 + dq1 * t137 + t107 * t131) + t733);
+    let t806 = t15 * ((t105 * t133 + t106 * t134 + dq1 * t135 - t108 * t131) + t732);
+    let t807 = t103 * ((p.m2 * t108 - t105 * t131 + dq1 * t129) + t736);
+    let t808 = t104 * ((p.m2 * t107 - dq1 * t130 + t106 * t131) + t735);
+    let t809 = (p.i1zz + p.m1 * (t100 * t100 + t101 * t101 + t102 * t102)
+        - t102 * (p.m1 * t102)) + t791;
+    let t810 = p.g * p.m5 * p.c5x;
+    let t811 = p.g * t9 * t88 + p.g * t10 * t86 - t810;
+    let t812 = t7 * t811 + p.g * t8 * t83 + p.g * (p.o5x * t90 - t95);
+    let t813 = p.g * t10 * t96;
+    let t814 = p.g * t9 * t86;
+    let t815 = t813 + t814 + p.g * (t92 + t93 + p.o5y * t97);
+    let t816 = p.g * t9 * t96;
+    let t817 = p.g * t10 * t91;
+    let t818 = t810 + t816 + t817;
+    let t819 = t8 * t818;
+    let t820 = p.g * t7 * t83;
+    let t821 = t819 + t820 + p.g * (p.m3 * p.c3y - p.m4 * p.c4z);
+    let t822 = p.g * t10 * t88;
+    let t823 = p.g * t9 * t91;
+    let t824 = t822 + t823 + p.g * (p.o5y * t90 - t92 - t93);
+    let t825 = t7 * t818;
+    let t826 = p.g * t8 * t94;
+    let t827 = t825 + t826 + p.g * (t95 + p.o5x * t97);
+    let t828 = t5 * t827;
+    let t829 = t6 * t824;
+    let t830 = t816 + t817;
+    let t831 = t822 + t823;
+    let t832 = 1.0 / t809;
+    let t833 = t798 * t832;
+    let t834 = t740 * t832;
+    let t835 = t659 * t832;
+    let t836 = t577 * t832;
+    let t837 = t495 * t832;
+    let t838 = t413 * t832;
+    let t839 = t16 * t796 + t15 * t797 + t103 * t799 + t104 * t800 - t809 * t833 * t833;
+    let t840 = 1.0 / t839;
+    let t841 = t840
+        * (t16 * t738 + t15 * t739 + t103 * t741 + t104 * t742 - t809 * t833 * t834);
+    let t842 = t840
+        * (t16 * t657 + t15 * t658 + t103 * t660 + t104 * t661 - t809 * t833 * t835);
+    let t843 = t840
+        * (t16 * t575 + t15 * t576 + t103 * t578 + t104 * t579 - t809 * t833 * t836);
+    let t844 = t840
+        * (t16 * t493 + t15 * t494 + t103 * t496 + t104 * t497 - t809 * t833 * t837);
+    let t845 = t840
+        * (t16 * t411 + t15 * t412 + t103 * t414 + t104 * t415 - t809 * t833 * t838);
+    let t846 = t26 * t738 + t30 * t739 + t34 * t740 + t149 * t741 + t150 * t742
+        + t151 * t743 - t809 * t834 * t834 - t839 * t841 * t841;
+    let t847 = 1.0 / t846;
+    let t848 = t847
+        * (t26 * t657 + t30 * t658 + t34 * t659 + t149 * t660 + t150 * t661 + t151 * t662
+            - t809 * t834 * t835 - t839 * t841 * t842);
+    let t849 = t847
+        * (t26 * t575 + t30 * t576 + t34 * t577 + t149 * t578 + t150 * t579 + t151 * t580
+            - t809 * t834 * t836 - t839 * t841 * t843);
+    let t850 = t847
+        * (t26 * t493 + t30 * t494 + t34 * t495 + t149 * t496 + t150 * t497 + t151 * t498
+            - t809 * t834 * t837 - t839 * t841 * t844);
+    let t851 = t847
+        * (t26 * t411 + t30 * t412 + t34 * t413 + t149 * t414 + t150 * t415 + t151 * t416
+            - t809 * t834 * t838 - t839 * t841 * t845);
+    let t852 = t38 * t657 + t42 * t658 + t46 * t659 + t199 * t660 + t200 * t661
+        + t201 * t662 - t809 * t835 * t835 - t839 * t842 * t842 - t846 * t848 * t848;
+    let t853 = 1.0 / t852;
+    let t854 = t853
+        * (t38 * t575 + t42 * t576 + t46 * t577 + t199 * t578 + t200 * t579 + t201 * t580
+            - t809 * t835 * t836 - t839 * t842 * t843 - t846 * t848 * t849);
+    let t855 = t853
+        * (t38 * t493 + t42 * t494 + t46 * t495 + t199 * t496 + t200 * t497 + t201 * t498
+            - t809 * t835 * t837 - t839 * t842 * t844 - t846 * t848 * t850);
+    let t856 = t853
+        * (t38 * t411 + t42 * t412 + t46 * t413 + t199 * t414 + t200 * t415 + t201 * t416
+            - t809 * t835 * t838 - t839 * t842 * t845 - t846 * t848 * t851);
+    let t857 = t37 * t575 + t41 * t576 + t45 * t577 + t249 * t578 + t250 * t579
+        + t251 * t580 - t809 * t836 * t836 - t839 * t843 * t843 - t846 * t849 * t849
+        - t852 * t854 * t854;
+    let t858 = 1.0 / t857;
+    let t859 = t858
+        * (t37 * t493 + t41 * t494 + t45 * t495 + t249 * t496 + t250 * t497 + t251 * t498
+            - t809 * t836 * t837 - t839 * t843 * t844 - t846 * t849 * t850
+            - t852 * t854 * t855);
+    let t860 = t858
+        * (t37 * t411 + t41 * t412 + t45 * t413 + t249 * t414 + t250 * t415 + t251 * t416
+            - t809 * t836 * t838 - t839 * t843 * t845 - t846 * t849 * t851
+            - t852 * t854 * t856);
+    let t861 = t59 * t493 + t62 * t494 + t65 * t495 + t299 * t496 + t300 * t497
+        + t301 * t498 - t809 * t837 * t837 - t839 * t844 * t844 - t846 * t850 * t850
+        - t852 * t855 * t855 - t857 * t859 * t859;
+    let t862 = 1.0 / t861;
+    let t863 = t862
+        * (t11 * (p.i7yz - p.m7 * p.c7y * p.c7z) + t12 * (p.i7xz - p.m7 * p.c7x * p.c7z)
+            - t809 * t837 * t838 - t839 * t844 * t845 - t846 * t850 * t851
+            - t852 * t855 * t856 - t857 * t859 * t860);
+    let t864 = u[0]
         - dq1
-            * (dq2 * t1125 + 0.5 * dq3 * t1 * t644 + dq4 * t1126 + dq5 * t1127
-                + dq6 * t1128 + dq7 * t1129)
+            * (0.5
+                * (2.0 * p.m1 * (t100 * (-dq1 * t101) + t101 * (dq1 * t100))
+                    + ((2.0 * t144 - 2.0 * t142 + 2.0 * t148 - 2.0 * t117 * t147)
+                        + t731)))
         - dq2
-            * (dq1 * t1125
-                + dq2
-                    * (t3 * (t0 * t394 - t1 * t410)
-                        + t7
-                            * (t9 * (t0 * t418 - t1 * t2 * t415) - t1 * t2 * t424
-                                + t0 * t428) + t6 * (t0 * t275 - t1 * t2 * t360) - t1 * t431
-                        + t0 * t432) + dq3 * t1130 + dq4 * t1131 + dq5 * t1132
-                + dq6 * t1133 + dq7 * t1134)
+            * (t109 * t789 + t110 * t790 + t111 * t791 + t113 * t785 - t112 * t786
+                + 0.5 * t801 + 0.5 * t802 + 0.5 * t803 - 0.5 * t804 + 0.5 * t805
+                - 0.5 * t806 + 0.5 * t807 - 0.5 * t808)
         - dq3
-            * (0.5 * t1135 + dq2 * t1130
-                + dq3
-                    * (t1 * t5 * (t2 * t433 - t3 * t335) + t1 * (t2 * t438 - t3 * t346))
-                + dq4 * t1136 + dq5 * t1137 + dq6 * t1138 + dq7 * t1139)
-        - dq4
-            * (dq1 * t1126 + dq2 * t1131 + dq3 * t1136
-                + dq4
-                    * (t1
-                        * (t7 * (t2 * t861 + t3 * t934) + t3 * t935
-                            + t2 * (t128 - t362 + t862)) + t0 * t936) + dq5 * t1140
-                + dq6 * t1141 + dq7 * t1142)
-        - dq5
-            * (dq1 * t1127 + dq2 * t1132 + dq3 * t1137 + dq4 * t1140
-                + dq5
-                    * (t1
-                        * (t2
-                            * (t437
-                                + t9
-                                    * (t4 * t684 - p.o3y * t7 * t67 - p.o5x * t5 * t7 * t77)
-                                + t4 * (t686 - t685) + t5 * t967 - t7 * t473) + t3 * t968)
-                        + t0 * t970) + dq6 * t1143 + dq7 * t1144)
-        - dq6
-            * (dq1 * t1128 + dq2 * t1133 + dq3 * t1138 + dq4 * t1141 + dq5 * t1143
-                + dq6
-                    * (t1
-                        * (t2
-                            * (t4 * (t723 + t7 * (t943 - t944 + t1004)) + t5 * t1005
-                                + t7 * (t355 - t306)) + t3 * t1006) + t0 * t1011)
-                + dq7 * t1145)
-        - dq7
-            * (dq1 * t1129 + dq2 * t1134 + dq3 * t1139 + dq4 * t1142 + dq5 * t1144
-                + dq6 * t1145
-                + dq7
-                    * (t1
-                        * (t2
-                            * (p.o3y * p.m7 * t6 * t54
-                                + t4 * (t6 * t1049 + t7 * (t10 * t547 - t11 * t546))
-                                + t5 * t1050 + p.o3y * p.m7 * t7 * t8 * t557) + t3 * t1051)
-                        + t0 * t1054));
-    let t1307 = u[1]
-        - t0
-            * (t2 * (t4 * t1253 + t5 * t1256 + p.g * t343) + t3 * t1262
-                - p.g * p.m2 * p.c2x)
+            * (t158 * t719 + t159 * t721 + t160 * t722 + t162 * t714 - t161 * t715
+                + 0.5 * t750 + 0.5 * t751 + 0.5 * t752 + 0.5 * t757 - 0.5 * t758
+                + 0.5 * t767 - 0.5 * t768 + 0.5 * t773 - 0.5 * t774) - dq4 * t704
+        - dq5 * t622 - dq6 * t540 - dq7 * t458;
+    let t865 = u[1]
         - t1
-            * (t5 * t1253 + t4 * t1265
+            * (t3
+                * (t5 * t812 + t6 * t815
+                    + p.g * (p.o4x * (-p.m4 - p.m5 - p.m6 - p.m7) - t99)) + t4 * t821
+                - p.g * p.m2 * p.c2x)
+        - t2
+            * (t6 * t812 + t5 * t824
                 + p.g
                     * (p.o3y * (p.m3 + p.m4 + p.m5 + p.m6 + p.m7) + p.m2 * p.c2y
                         - p.m3 * p.c3z))
         - dq1
-            * (dq1 * (-0.5 * t642 - 0.5 * t643) + dq3 * t1146 + dq4 * t1147 + dq5 * t1148
-                + dq6 * t1149 + dq7 * t1150)
-        - dq2 * (dq3 * t1151 + dq4 * t1152 + dq5 * t1153 + dq6 * t1154 + dq7 * t1155)
-        - dq3
-            * (dq1 * t1146 + dq2 * t1151 + dq3 * (t2 * t410 - t365) + dq4 * t1156
-                + dq5 * t1157 + dq6 * t1158 + dq7 * t1159)
-        - dq4
-            * (dq1 * t1147 + dq2 * t1152 + dq3 * t1156
-                + dq4
-                    * (t7 * (t3 * t651 + t2 * t934) + t2 * t935
-                        + t3 * (t113 - t464 + t653)) + dq5 * t1160 + dq6 * t1161
-                + dq7 * t1162)
-        - dq5
-            * (dq1 * t1148 + dq2 * t1153 + dq3 * t1157 + dq4 * t1160
-                + dq5
-                    * (t3
-                        * (t872
-                            + t9 * (t4 * t670 - p.o3y * t7 * t77 - p.o5x * t5 * t7 * t67)
-                            + t4 * t969 + t5 * (p.o5x * t6 * t60 - t7 * t612)
-                            - t7 * t423) + t2 * t968) + dq6 * t1163 + dq7 * t1164)
-        - dq6
-            * (dq1 * t1149 + dq2 * t1154 + dq3 * t1158 + dq4 * t1161 + dq5 * t1163
-                + dq6
-                    * (t2 * t1006
-                        + t3
-                            * (t4 * t1010 + t5 * (t8 * t619 - t9 * t621)
-                                + t7 * (t305 - t356))) + dq7 * t1165)
-        - dq7
-            * (dq1 * t1150 + dq2 * t1155 + dq3 * t1159 + dq4 * t1162 + dq5 * t1164
-                + dq6 * t1165
-                + dq7
-                    * (t3
-                        * (p.o3y * p.m7 * t6 * t72 + t4 * t1053
-                            + t5
-                                * (t828 + p.o5x * p.m7 * t6 * t54
-                                    + t8 * (t854 + p.o7x * p.m7 * t54))
-                            + p.o3y * p.m7 * t7 * t8 * t134) + t2 * t1051))
-        - t1275 * t1306;
-    let t1308 = u[2] - t1 * (t3 * (t1269 + t1270 + p.g * t409) + t2 * t1262)
-        - dq1
-            * (dq2 * t1166 - 0.5 * t1135 + dq4 * t1167 + dq5 * t1168 + dq6 * t1169
-                + dq7 * t1170)
+            * (0.5 * t801 + 0.5 * t802 + 0.5 * t803 - 0.5 * t804 - 0.5 * t805
+                + 0.5 * t806 - 0.5 * t807 + 0.5 * t808)
         - dq2
-            * (dq1 * t1166 + dq2 * (-0.5 * t1055 - 0.5 * t1056) + dq4 * t1171
-                + dq5 * t1172 + dq6 * t1173 + dq7 * t1174)
-        - dq3 * (dq4 * t1175 + dq5 * t1176 + dq6 * t1177 + dq7 * t1178)
-        - dq4
-            * (dq1 * t1167 + dq2 * t1171 + dq3 * t1175 + dq4 * t936 + dq5 * t1179
-                + dq6 * t1180 + dq7 * t1181)
-        - dq5
-            * (dq1 * t1168 + dq2 * t1172 + dq3 * t1176 + dq4 * t1179 + dq5 * t970
-                + dq6 * t1182 + dq7 * t1183)
-        - dq6
-            * (dq1 * t1169 + dq2 * t1173 + dq3 * t1177 + dq4 * t1180 + dq5 * t1182
-                + dq6 * t1011 + dq7 * t1184)
-        - dq7
-            * (dq1 * t1170 + dq2 * t1174 + dq3 * t1178 + dq4 * t1181 + dq5 * t1183
-                + dq6 * t1184 + dq7 * t1054) - t1276 * t1306 - t1283 * t1307;
-    let t1309 = u[3] - t0 * (t1269 + t1270) - t1 * t2 * (t5 * t1268 + t4 * t1256)
-        - dq1
-            * (dq1 * (t648 - 0.5 * t645 - 0.5 * t647 - 0.5 * t661 + t662) + dq2 * t1185
-                + dq3 * t1186 + dq5 * t1187 + dq6 * t1188 + dq7 * t1189)
-        - dq2
-            * (dq1 * t1185 + dq2 * (t1059 - 0.5 * t1057 - 0.5 * t1058 - t1060)
-                + dq3 * t1190 + dq5 * t1191 + dq6 * t1192 + dq7 * t1193)
+            * (t109 * t796 + t110 * t797 + t111 * t798 + t112 * t799 + t113 * t800
+                + t114 * (t16 * t786 - t15 * t785)
+                + t16
+                    * (0.5 * t16
+                        * ((2.0 * t142 - 2.0 * t143 + 2.0 * t148 - 2.0 * t115 * t145)
+                            + t726) + 0.5 * t15 * t793 - 0.5 * t104 * t792
+                        - 0.5 * t15 * t794 - 0.5 * t104 * t795)
+                + t15
+                    * (0.5 * t16 * t793
+                        + 0.5 * t15
+                            * ((2.0 * t143 - 2.0 * t144 + 2.0 * t148 - 2.0 * t116 * t146)
+                                + t729) + 0.5 * t103 * t792 + 0.5 * t16 * t794
+                        + 0.5 * t103 * t795)
+                + t103 * (0.5 * t15 * t792 - 0.5 * t15 * t795)
+                + t104 * (0.5 * t16 * t795 - 0.5 * t16 * t792))
         - dq3
-            * (dq1 * t1186 + dq2 * t1190 + dq3 * (t648 - 0.5 * t645 - 0.5 * t647 + t662)
-                + dq5 * t1194 + dq6 * t1195 + dq7 * t1196)
-        - dq4 * (dq5 * t1197 + dq6 * t1198 + dq7 * t1199)
-        - dq5
-            * (dq1 * t1187 + dq2 * t1191 + dq3 * t1194 + dq4 * t1197
-                + dq5 * (t6 * t381 - t7 * t388) + dq6 * t1200 + dq7 * t1201)
-        - dq6
-            * (dq1 * t1188 + dq2 * t1192 + dq3 * t1195 + dq4 * t1198 + dq5 * t1200
-                + dq6 * (t218 + t726 - t727 + t6 * t1009) + dq7 * t1202)
-        - dq7
-            * (dq1 * t1189 + dq2 * t1193 + dq3 * t1196 + dq4 * t1199 + dq5 * t1201
-                + dq6 * t1202
-                + dq7 * (t7 * t1049 + t6 * t1052 + p.o5x * p.m7 * t9 * t134))
-        - t1277 * t1306 - t1284 * t1307 - t1290 * t1308;
-    let t1310 = u[4] - t1 * (t2 * t4 * (t1260 + t1261) + t3 * (t1266 + t1267))
-        - t0 * t5 * (t7 * t1252 + p.g * t6 * t85)
-        - dq1
-            * (dq1 * (t676 - t123 - 0.5 * t675 - 0.5 * t696 - t698 + t699) + dq2 * t1203
-                + dq3 * t1204 + dq4 * t1205 + dq6 * t1206 + dq7 * t1207)
+            * (t16
+                * (t158 * t717 + t159 * t718 + t160 * t719 + t163 * t715 - t162 * t716
+                    + 0.5 * t744 + 0.5 * t745 + 0.5 * t746 + 0.5 * t753 - 0.5 * t754
+                    + 0.5 * t763 - 0.5 * t764 + 0.5 * t769 - 0.5 * t770)
+                + t15
+                    * (t158 * t718 + t159 * t720 + t160 * t721 + t161 * t716
+                        - t163 * t714 + 0.5 * t747 + 0.5 * t748 + 0.5 * t749 + 0.5 * t755
+                        - 0.5 * t756 + 0.5 * t765 - 0.5 * t766 + 0.5 * t771 - 0.5 * t772)
+                + t103
+                    * (t161 * t713 - t160 * t715 + t159 * t716 - 0.5 * t759 + 0.5 * t760
+                        + 0.5 * t775 - 0.5 * t776)
+                + t104
+                    * (t162 * t713 - t158 * t716 + t160 * t714 - 0.5 * t761 + 0.5 * t762
+                        + 0.5 * t777 - 0.5 * t778))
+        - dq4 * (t16 * t702 + t15 * t703 + t103 * t705 + t104 * t706)
+        - dq5 * (t16 * t620 + t15 * t621 + t103 * t623 + t104 * t624)
+        - dq6 * (t16 * t538 + t15 * t539 + t103 * t541 + t104 * t542)
+        - dq7 * (t16 * t456 + t15 * t457 + t103 * t459 + t104 * t460) - t833 * t864;
+    let t866 = u[2]
+        - t2
+            * (t4 * (t828 + t829 + p.g * (t99 + p.o4x * (p.m4 + p.m5 + p.m6 + p.m7)))
+                + t3 * t821) - dq1 * t781
         - dq2
-            * (dq1 * t1203
-                + dq2
-                    * (t1063 - t666 - 0.5 * t677 - 0.5 * t1061 - 0.5 * t1062 + t1064
-                        + t1065) + dq3 * t1208 + dq4 * t1209 + dq6 * t1210 + dq7 * t1211)
+            * (t109 * t738 + t110 * t739 + t111 * t740 + t112 * t741 + t113 * t742
+                + t114 * t743 + t16 * t779 + t15 * t780 + t103 * t782 + t104 * t783)
         - dq3
-            * (dq1 * t1204 + dq2 * t1208 + dq3 * (t676 - t123 - 0.5 * t675 - t698 + t699)
-                + dq4 * t1212 + dq6 * t1213 + dq7 * t1214)
+            * (t158 * t738 + t159 * t739 + t160 * t740 + t161 * t741 + t162 * t742
+                + t163 * t743 + t26 * t779 + t30 * t780 + t34 * t781 + t149 * t782
+                + t150 * t783
+                + t151
+                    * (0.5 * t26 * t724 - 0.5 * t30 * t723 - 0.5 * t26 * t736
+                        + 0.5 * t30 * t735))
         - dq4
-            * (dq1 * t1205 + dq2 * t1209 + dq3 * t1212
-                + dq4 * (t1065 - t666 - 0.5 * t677 - 0.5 * t680) + dq6 * t1215
-                + dq7 * t1216) - dq5 * (dq6 * t1217 + dq7 * t1218)
-        - dq6
-            * (dq1 * t1206 + dq2 * t1210 + dq3 * t1213 + dq4 * t1215 + dq5 * t1217
-                + dq6 * t882 + dq7 * t1219)
-        - dq7
-            * (dq1 * t1207 + dq2 * t1211 + dq3 * t1214 + dq4 * t1216 + dq5 * t1218
-                + dq6 * t1219 + dq7 * (t782 + p.o7x * p.m7 * t8 * t72)) - t1278 * t1306
-        - t1285 * t1307 - t1291 * t1308 - t1296 * t1309;
-    let t1311 = u[5]
-        - t1 * (t2 * (t4 * t6 * (t1254 + t1255) + t5 * t1271) + t3 * t7 * t1272)
-        - t0 * (t4 * t1271 + t5 * t6 * t1272)
-        - dq1
-            * (dq1 * (t753 - 0.5 * t702 - 0.5 * t719 - 0.5 * t720 - 0.5 * t751 + t754)
-                + dq2 * t1220 + dq3 * t1221 + dq4 * t1222 + dq5 * t1223 + dq7 * t1224)
-        - dq2
-            * (dq1 * t1220
-                + dq2
-                    * (t1008 - 0.5 * t724 - t1007 - 0.5 * t1066 - t1067 - t1068 - t1069
-                        - t1070) + dq3 * t1225 + dq4 * t1226 + dq5 * t1227 + dq7 * t1228)
-        - dq3
-            * (dq1 * t1221 + dq2 * t1225
-                + dq3 * (t753 - 0.5 * t702 - 0.5 * t719 - 0.5 * t720 + t754)
-                + dq4 * t1229 + dq5 * t1230 + dq7 * t1231)
-        - dq4
-            * (dq1 * t1222 + dq2 * t1226 + dq3 * t1229
-                + dq4 * (t1008 - 0.5 * t724 - t1007 - t1069 - t1070) + dq5 * t1232
-                + dq7 * t1233)
+            * (t26 * t702 + t30 * t703 + t34 * t704 + t149 * t705 + t150 * t706
+                + t151
+                    * (t213 * t632 - t209 * t633 + t208 * t634 - 0.5 * t682 + 0.5 * t683
+                        + 0.5 * t700 - 0.5 * t701))
         - dq5
-            * (dq1 * t1223 + dq2 * t1227 + dq3 * t1230 + dq4 * t1232
-                + dq5 * (-0.5 * t700 - 0.5 * t702) + dq7 * t1234) - dq6 * dq7 * t1235
+            * (t26 * t620 + t30 * t621 + t34 * t622 + t149 * t623 + t150 * t624
+                + t151 * t625)
+        - dq6
+            * (t26 * t538 + t30 * t539 + t34 * t540 + t149 * t541 + t150 * t542
+                + t151 * t543)
         - dq7
-            * (dq1 * t1224 + dq2 * t1228 + dq3 * t1231 + dq4 * t1233 + dq5 * t1234
-                + dq6 * t1235 + dq7 * t770) - t1279 * t1306 - t1286 * t1307
-        - t1292 * t1308 - t1297 * t1309 - t1301 * t1310;
-    let t1312 = (1.0
-        / (p.i7zz + t42 - t1273 * t1280 * t1280 - t1281 * t1287 * t1287
-            - t1288 * t1293 * t1293 - t1294 * t1298 * t1298 - t1299 * t1302 * t1302
-            - t1303 * t1305 * t1305))
+            * (t26 * t456 + t30 * t457 + t34 * t458 + t149 * t459 + t150 * t460
+                + t151 * t461) - t834 * t864 - t841 * t865;
+    let t867 = u[3] - t1 * (t828 + t829) - t2 * t3 * (t6 * t827 + t5 * t815) - dq1 * t709
+        - dq2
+            * (t109 * t657 + t110 * t658 + t111 * t659 + t112 * t660 + t113 * t661
+                + t114 * t662 + t16 * t707 + t15 * t708 + t103 * t710 + t104 * t711)
+        - dq3
+            * (t158 * t657 + t159 * t658 + t160 * t659 + t161 * t660 + t162 * t661
+                + t163 * t662 + t26 * t707 + t30 * t708 + t34 * t709 + t149 * t710
+                + t150 * t711 + t151 * t712)
+        - dq4
+            * (t208 * t657 + t209 * t658 + t210 * t659 + t211 * t660 + t212 * t661
+                + t213 * t662 + t38 * t707 + t42 * t708 + t46 * t709 + t199 * t710
+                + t200 * t711 + t201 * t712)
+        - dq5
+            * (t38 * t620 + t42 * t621 + t46 * t622 + t199 * t623 + t200 * t624
+                + t201 * t625)
+        - dq6
+            * (t38 * t538 + t42 * t539 + t46 * t540 + t199 * t541 + t200 * t542
+                + t201 * t543)
+        - dq7
+            * (t38 * t456 + t42 * t457 + t46 * t458 + t199 * t459 + t200 * t460
+                + t201 * t461) - t835 * t864 - t842 * t865 - t848 * t866;
+    let t868 = u[4] - t2 * (t3 * t5 * (t819 + t820) + t4 * (t825 + t826))
+        - t1 * t6 * (t8 * t811 + p.g * t7 * t94) - dq1 * t628
+        - dq2
+            * (t109 * t575 + t110 * t576 + t111 * t577 + t112 * t578 + t113 * t579
+                + t114 * t580 + t16 * t626 + t15 * t627 + t103 * t629 + t104 * t630)
+        - dq3
+            * (t158 * t575 + t159 * t576 + t160 * t577 + t161 * t578 + t162 * t579
+                + t163 * t580 + t26 * t626 + t30 * t627 + t34 * t628 + t149 * t629
+                + t150 * t630 + t151 * t631)
+        - dq4
+            * (t208 * t575 + t209 * t576 + t210 * t577 + t211 * t578 + t212 * t579
+                + t213 * t580 + t38 * t626 + t42 * t627 + t46 * t628 + t199 * t629
+                + t200 * t630 + t201 * t631)
+        - dq5
+            * (t258 * t575 + t259 * t576 + t260 * t577 + t261 * t578 + t262 * t579
+                + t263 * t580 + t37 * t626 + t41 * t627 + t45 * t628 + t249 * t629
+                + t250 * t630 + t251 * t631)
+        - dq6
+            * (t37 * t538 + t41 * t539 + t45 * t540 + t249 * t541 + t250 * t542
+                + t251 * t543)
+        - dq7
+            * (t37 * t456 + t41 * t457 + t45 * t458 + t249 * t459 + t250 * t460
+                + t251 * t461) - t836 * t864 - t843 * t865 - t849 * t866 - t854 * t867;
+    let t869 = u[5] - t2 * (t3 * (t5 * t7 * (t813 + t814) + t6 * t830) + t4 * t8 * t831)
+        - t1 * (t5 * t830 + t6 * t7 * t831) - dq1 * t546
+        - dq2
+            * (t109 * t493 + t110 * t494 + t111 * t495 + t112 * t496 + t113 * t497
+                + t114 * t498 + t16 * t544 + t15 * t545 + t103 * t547 + t104 * t548)
+        - dq3
+            * (t158 * t493 + t159 * t494 + t160 * t495 + t161 * t496 + t162 * t497
+                + t163 * t498 + t26 * t544 + t30 * t545 + t34 * t546 + t149 * t547
+                + t150 * t548 + t151 * t549)
+        - dq4
+            * (t208 * t493 + t209 * t494 + t210 * t495 + t211 * t496 + t212 * t497
+                + t213 * t498 + t38 * t544 + t42 * t545 + t46 * t546 + t199 * t547
+                + t200 * t548 + t201 * t549)
+        - dq5
+            * (t258 * t493 + t259 * t494 + t260 * t495 + t261 * t496 + t262 * t497
+                + t263 * t498 + t37 * t544 + t41 * t545 + t45 * t546 + t249 * t547
+                + t250 * t548 + t251 * t549)
+        - dq6
+            * (t308 * t493 + t309 * t494 + t310 * t495 + t311 * t496 + t312 * t497
+                + t313 * t498 + t59 * t544 + t62 * t545 + t65 * t546 + t299 * t547
+                + t300 * t548 + t301 * t549)
+        - dq7
+            * (t59 * t456 + t62 * t457 + t65 * t458 + t299 * t459 + t300 * t460
+                + t301 * t461) - t837 * t864 - t844 * t865 - t850 * t866 - t855 * t867
+        - t859 * t868;
+    let t870 = (1.0
+        / (p.i7zz + p.m7 * (p.c7y * p.c7y + p.c7x * p.c7x) - t809 * t838 * t838
+            - t839 * t845 * t845 - t846 * t851 * t851 - t852 * t856 * t856
+            - t857 * t860 * t860 - t861 * t863 * t863))
         * (u[6]
+            - t2
+                * (t3
+                    * (t5 * (p.g * p.m7 * t7 * t9 * t89 + p.g * p.m7 * t8 * t98)
+                        + p.g * p.m7 * t6 * t10 * t80)
+                    + t4 * (p.g * p.m7 * t7 * t98 + p.g * p.m7 * t8 * t9 * t80))
             - t1
-                * (t2
-                    * (t4 * (p.g * p.m7 * t6 * t8 * t72 + p.g * p.m7 * t7 * t134)
-                        + p.g * p.m7 * t5 * t9 * t54)
-                    + t3 * (p.g * p.m7 * t6 * t134 + p.g * p.m7 * t7 * t8 * t54))
-            - t0
-                * (t5 * (p.g * p.m7 * t6 * t8 * t54 + p.g * p.m7 * t7 * t557)
-                    + p.g * p.m7 * t4 * t9 * t54)
-            - dq1
-                * (dq1
-                    * (-0.5 * t763 - 0.5 * t795 - 0.5 * t851 - t852 - t853 - t854
-                        - 0.5 * t855) + dq2 * t1236 + dq3 * t1237 + dq4 * t1238
-                    + dq5 * t1239 + dq6 * t1240)
+                * (t6 * (p.g * p.m7 * t7 * t9 * t80 + p.g * p.m7 * t8 * (t13 - t14))
+                    + p.g * p.m7 * t5 * t10 * t80) - dq1 * t464
             - dq2
-                * (dq1 * t1236
-                    + dq2
-                        * (t757 - 0.5 * t765 + t780 + t952 - 0.5 * t1071 - 0.5 * t1072
-                            - t1073 - t1074 - 0.5 * t1075) + dq3 * t1241 + dq4 * t1242
-                    + dq5 * t1243 + dq6 * t1244)
+                * (t109 * t411 + t110 * t412 + t111 * t413 + t112 * t414 + t113 * t415
+                    + t114 * t416 + t16 * t462 + t15 * t463 + t103 * t465 + t104 * t466)
             - dq3
-                * (dq1 * t1237 + dq2 * t1241
-                    + dq3 * (-0.5 * t763 - 0.5 * t795 - t852 - t853 - t854 - 0.5 * t855)
-                    + dq4 * t1245 + dq5 * t1246 + dq6 * t1247)
+                * (t158 * t411 + t159 * t412 + t160 * t413 + t161 * t414 + t162 * t415
+                    + t163 * t416 + t26 * t462 + t30 * t463 + t34 * t464 + t149 * t465
+                    + t150 * t466 + t151 * t467)
             - dq4
-                * (dq1 * t1238 + dq2 * t1242 + dq3 * t1245
-                    + dq4 * (t757 - 0.5 * t765 + t780 - 0.5 * t824 + t952 - 0.5 * t1075)
-                    + dq5 * t1248 + dq6 * t1249)
+                * (t208 * t411 + t209 * t412 + t210 * t413 + t211 * t414 + t212 * t415
+                    + t213 * t416 + t38 * t462 + t42 * t463 + t46 * t464 + t199 * t465
+                    + t200 * t466 + t201 * t467)
             - dq5
-                * (dq1 * t1239 + dq2 * t1243 + dq3 * t1246 + dq4 * t1248
-                    + dq5 * (-0.5 * t763 - 0.5 * t855) + dq6 * t1250)
+                * (t258 * t411 + t259 * t412 + t260 * t413 + t261 * t414 + t262 * t415
+                    + t263 * t416 + t37 * t462 + t41 * t463 + t45 * t464 + t249 * t465
+                    + t250 * t466 + t251 * t467)
             - dq6
-                * (dq1 * t1240 + dq2 * t1244 + dq3 * t1247 + dq4 * t1249 + dq5 * t1250
-                    + dq6 * (t757 - 0.5 * t765 - 0.5 * t773)) - t1280 * t1306
-            - t1287 * t1307 - t1293 * t1308 - t1298 * t1309 - t1302 * t1310
-            - t1305 * t1311);
-    let t1313 = t1304 * t1311 - t1305 * t1312;
-    let t1314 = t1300 * t1310 - t1301 * t1313 - t1302 * t1312;
-    let t1315 = t1295 * t1309 - t1296 * t1314 - t1297 * t1313 - t1298 * t1312;
-    let t1316 = t1289 * t1308 - t1290 * t1315 - t1291 * t1314 - t1292 * t1313
-        - t1293 * t1312;
-    let t1317 = t1282 * t1307 - t1283 * t1316 - t1284 * t1315 - t1285 * t1314
-        - t1286 * t1313 - t1287 * t1312;
+                * (t308 * t411 + t309 * t412 + t310 * t413 + t311 * t414 + t312 * t415
+                    + t313 * t416 + t59 * t462 + t62 * t463 + t65 * t464 + t299 * t465
+                    + t300 * t466 + t301 * t467) - t838 * t864 - t845 * t865
+            - t851 * t866 - t856 * t867 - t860 * t868 - t863 * t869);
+    let t871 = t862 * t869 - t863 * t870;
+    let t872 = t858 * t868 - t859 * t871 - t860 * t870;
+    let t873 = t853 * t867 - t854 * t872 - t855 * t871 - t856 * t870;
+    let t874 = t847 * t866 - t848 * t873 - t849 * t872 - t850 * t871 - t851 * t870;
+    let t875 = t840 * t865 - t841 * t874 - t842 * t873 - t843 * t872 - t844 * t871
+        - t845 * t870;
     [
         dq1,
         dq2,
@@ -8605,20 +5790,21 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         dq5,
         dq6,
         dq7,
-        t1274 * t1306 - t1275 * t1317 - t1276 * t1316 - t1277 * t1315 - t1278 * t1314
-            - t1279 * t1313 - t1280 * t1312,
-        t1317,
-        t1316,
-        t1315,
-        t1314,
-        t1313,
-        t1312,
+        t832 * t864 - t833 * t875 - t834 * t874 - t835 * t873 - t836 * t872 - t837 * t871
+            - t838 * t870,
+        t875,
+        t874,
+        t873,
+        t872,
+        t871,
+        t870,
     ]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
 ///
 /// `s` and the result are packed: the 14 × 14 S as its row-major upper triangle, 105 entries: S1_1, S1_2, …, S1_14, S2_2, …, S14_14.
 pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RICCATI] {
+    let q1 = x[0];
     let q2 = x[1];
     let q3 = x[2];
     let q4 = x[3];
@@ -8737,2372 +5923,1740 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let s13_13 = s[102];
     let s13_14 = s[103];
     let s14_14 = s[104];
-    let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = q7.cos();
-    let t11 = q7.sin();
-    let t12 = p.o7x * t9;
-    let t13 = p.c2y * p.c2y;
-    let t14 = p.c2x * p.c2x;
-    let t15 = p.c3y * p.c3y;
-    let t16 = p.c3x * p.c3x;
-    let t17 = p.m3 * (t15 + t16);
-    let t18 = p.o3y * t5;
-    let t19 = p.o4x * t4;
-    let t20 = t19 - t18;
-    let t21 = p.o3y * t4;
-    let t22 = p.o4x * t5;
-    let t23 = -t21 - t22;
-    let t24 = p.c4y * p.c4y;
-    let t25 = p.c4x * p.c4x;
-    let t26 = p.c5x * t6;
-    let t27 = p.c5y * p.c5y;
-    let t28 = p.c5x * p.c5x;
-    let t29 = p.m5 * (t27 + t28);
-    let t30 = p.o5x * t6 * t8;
-    let t31 = p.o5y * t9;
-    let t32 = p.o5x * t6 * t9;
-    let t33 = p.o5y * t8;
-    let t34 = p.c6y * p.c6y;
-    let t35 = p.c6x * p.c6x;
-    let t36 = p.m6 * (t34 + t35);
-    let t37 = p.o7x * t10;
-    let t38 = p.c7x * t10;
-    let t39 = p.c7y * t11;
-    let t40 = p.c7y * p.c7y;
-    let t41 = p.c7x * p.c7x;
-    let t42 = p.m7 * (t40 + t41);
-    let t43 = p.o7x * p.m7 * p.c7y * t11;
-    let t44 = p.c7z * p.c7z;
-    let t45 = p.i7zz + t42;
-    let t46 = p.m6 * p.c6x * p.c6y;
-    let t47 = p.m5 * (t28 - t27);
-    let t48 = p.c6z * p.c6z;
-    let t49 = p.m6 * (t35 - t48);
-    let t50 = p.m7 * p.c7y * (-p.c7x - t37);
-    let t51 = p.m6 * p.c6x * p.c6z;
-    let t52 = p.c7x * t11;
-    let t53 = p.c7y * t10;
-    let t54 = -t52 - t53;
-    let t55 = p.m6 * p.c6y * p.c6z;
-    let t56 = p.m5 * p.c5x * p.c5y;
-    let t57 = t56 - p.i5xy;
-    let t58 = p.m5 * p.c5y;
-    let t59 = p.m6 * p.c6z;
-    let t60 = p.m7 * t54 + t58 - t59;
-    let t61 = p.o5x * t60;
-    let t62 = p.o5x * (-p.o5x - 2.0 * t26);
-    let t63 = p.o5y * (p.o5y + 2.0 * p.c5z);
-    let t64 = p.c5z * p.c5z;
-    let t65 = p.m6 * p.c6y;
-    let t66 = p.m7 * p.c7z;
-    let t67 = t65 - t66;
-    let t68 = p.o5y * t67;
-    let t69 = p.m6 * p.c6x;
-    let t70 = p.m7 * (t39 - p.o7x - t38) - t69;
-    let t71 = p.o5x * t70;
-    let t72 = t52 + t53;
-    let t73 = p.o5y * t60;
-    let t74 = p.m5 * p.c5y * p.c5z;
-    let t75 = -p.m5 - p.m6 - p.m7;
-    let t76 = p.o5y * t75;
-    let t77 = t66 - t65;
-    let t78 = p.m5 * p.c5z;
-    let t79 = p.m4 * p.c4x * p.c4y;
-    let t80 = p.m4 * p.c4y;
-    let t81 = p.m5 * (t27 - t28);
-    let t82 = p.m6 * (t48 - t35);
-    let t83 = p.m7 * p.c7y * (p.c7x + t37);
-    let t84 = p.i5xy - t56;
-    let t85 = t59 - t58 + p.m7 * t72;
-    let t86 = p.o4x * t4 * t85;
-    let t87 = p.o5x * t85;
-    let t88 = p.m4 * p.c4x;
-    let t89 = p.c4z * p.c4z;
-    let t90 = p.o5y * t85;
-    let t91 = p.o5x * t4 * t60;
-    let t92 = p.m4 * p.c4x * p.c4z;
-    let t93 = p.m3 * p.c3x * p.c3y;
-    let t94 = p.o5y * (-p.o5y - 2.0 * p.c5z);
-    let t95 = p.o5y * t77;
-    let t96 = t69 + p.m7 * (p.o7x + t38 - t39);
-    let t97 = p.o5x * t96;
-    let t98 = p.m5 + p.m6 + p.m7;
-    let t99 = p.o5y * t98;
-    let t100 = p.o4x * t4 * t60;
-    let t101 = p.o5x * p.o5x;
-    let t102 = p.o5y * p.o5y;
-    let t103 = p.o3y * p.o3y;
-    let t104 = p.o4x * p.o4x;
-    let t105 = p.o3y * (p.o3y - 2.0 * p.c3z);
-    let t106 = p.c3z * p.c3z;
-    let t107 = p.o3y * t4 * t67;
-    let t108 = p.o5x * t5 * t85;
-    let t109 = p.o3y * (p.m3 * p.c3y - p.m4 * p.c4z);
-    let t110 = p.m4 * p.c4y * p.c4z;
-    let t111 = t110 - p.i4yz;
-    let t112 = t4 * t111;
-    let t113 = p.m3 * p.c3y * p.c3z;
-    let t114 = p.o7x * (p.o7x + 2.0 * t38 - 2.0 * t39);
-    let t115 = p.m6 * (t35 + t48);
-    let t116 = p.o5x * t4 * t85;
-    let t117 = p.o3y * t4 * t77;
-    let t118 = p.o5x * t67;
-    let t119 = p.o3y * t77;
-    let t120 = p.o5x * t77;
-    let t121 = p.o4x * t77;
-    let t122 = p.o5x * t6 * t85;
-    let t123 = t21 - p.o5y + t22;
-    let t124 = p.i4yz - t110;
-    let t125 = t5 * t124;
-    let t126 = p.o5x * t5 * t60;
-    let t127 = t4 * t124;
-    let t128 = p.o5x * t6 * t77;
-    let t129 = p.o5x - t18 + t19;
-    let t130 = t5 * t111;
-    let t131 = p.o5x * t6 * t67;
-    let t132 = p.m7 * (t40 + t41 + t114);
-    let t133 = t39 - t38;
-    let t134 = p.i7yy - p.i7xx + p.m7 * (t41 - t40);
-    let t135 = t11 * t134;
-    let t136 = p.m7 * p.c7x * p.c7y;
-    let t137 = t136 - p.i7xy;
-    let t138 = t10 * t137;
-    let t139 = p.o7x * p.m7 * p.c7y;
-    let t140 = t135 + 2.0 * t138 + 2.0 * t139;
-    let t141 = t11 * t140;
-    let t142 = p.o7x * (-p.o7x - 2.0 * t38);
-    let t143 = p.i6xx - p.i6yy + p.i7xx - p.i7zz + p.m6 * (t34 - t35) + t141
-        + p.m7 * (t44 - t41 + t142);
-    let t144 = t9 * t143;
-    let t145 = p.m7 * p.c7x * p.c7z;
-    let t146 = t145 - p.i7xz;
-    let t147 = t10 * t146;
-    let t148 = p.m7 * p.c7y * p.c7z;
-    let t149 = p.i7yz - t148;
-    let t150 = t11 * t149;
-    let t151 = p.o7x * p.m7 * p.c7z;
-    let t152 = p.i6xy - t46 + t147 + t150 + t151;
-    let t153 = t8 * t152;
-    let t154 = t144 + 2.0 * t153;
-    let t155 = t9 * t154;
-    let t156 = p.i7xx - p.i7yy + p.m7 * (t40 - t41);
-    let t157 = t11 * t156;
-    let t158 = p.i7xy - t136;
-    let t159 = t10 * t158;
-    let t160 = t157 - t139 + 2.0 * t159;
-    let t161 = t11 * t160;
-    let t162 = p.o7x * (p.o7x + 2.0 * t38);
-    let t163 = p.m7 * (t41 - t40 + t162);
-    let t164 = p.i5yy - p.i5xx - p.i6xx + p.i6zz - p.i7xx + p.i7yy + t47 + t49
-        + 2.0 * t161 + t163;
-    let t165 = p.i5yy - p.i5xx - p.i6xx + p.i6zz - p.i7xx + p.i7yy + t47 + t49 + t155
-        + 2.0 * t161 + t163;
-    let t166 = t7 * t165;
-    let t167 = t10 * t156;
-    let t168 = t11 * t137;
-    let t169 = p.o7x * p.m7 * p.c7x;
-    let t170 = t167 + 2.0 * t168 - t169;
-    let t171 = p.i6xz + p.i7xy + t50 - t51 + t11 * t170;
-    let t172 = t8 * t171;
-    let t173 = t10 * t149;
-    let t174 = p.i7xz - t145;
-    let t175 = t11 * t174;
-    let t176 = t55 - p.i6yz + t173 + t175;
-    let t177 = t9 * t176;
-    let t178 = t56 - p.i5xy + t172 + t177;
-    let t179 = t6 * t178;
-    let t180 = 2.0 * t61 + t166 + 2.0 * t179;
-    let t181 = t157 - 2.0 * t139 + 2.0 * t159;
-    let t182 = t11 * t181;
-    let t183 = p.i6yy - p.i6xx - p.i7xx + p.i7zz + p.m6 * (t35 - t34) + t182
-        + p.m7 * (t41 - t44 + t162);
-    let t184 = t9 * t183;
-    let t185 = t10 * t174;
-    let t186 = t148 - p.i7yz;
-    let t187 = t11 * t186;
-    let t188 = t46 - p.i6xy - t151 + t185 + t187;
-    let t189 = t8 * t188;
-    let t190 = p.o5y * t96;
-    let t191 = t131 + t184 + 2.0 * t189 + t190;
-    let t192 = t135 + 2.0 * t138 + 2.0 * p.m7 * p.c7y * (p.o7x + t30);
-    let t193 = t11 * t192;
-    let t194 = p.m7 * (-p.o7x - t38) - t69;
-    let t195 = p.o5x * t6 * t194;
-    let t196 = t68 + t195;
-    let t197 = t8 * t196;
-    let t198 = p.i4xx - p.i4yy + p.i5xx - p.i5zz + p.i6xx - p.i6yy + p.i7xx - p.i7zz
-        + p.m5 * (t62 - t28 + t63 + t64) + p.m4 * (t24 - t25) + t7 * t180
-        + 2.0 * t9 * t191 + t193 + 2.0 * t197 + p.m7 * (t44 - t41 - t101 + t102 + t142)
-        + p.m6 * (t34 - t35 - t101 + t102);
-    let t199 = t5 * t198;
-    let t200 = t8 * t143;
-    let t201 = t9 * t188;
-    let t202 = t68 + t200 + 2.0 * t201;
-    let t203 = t6 * t202;
-    let t204 = t7 * t171;
-    let t205 = t71 + t203 + t204;
-    let t206 = p.o5y * t70;
-    let t207 = p.o5y * t8 * t70;
-    let t208 = p.m5 * p.c5x * (-p.o5y - p.c5z);
-    let t209 = p.i5xz + p.i6xy - t46 + t147 + t150 + t151 + t207 + t208;
-    let t210 = t6 * t209;
-    let t211 = t10 * t186;
-    let t212 = t11 * t146;
-    let t213 = p.i6yz - t55 + t211 + t212;
-    let t214 = t8 * t213;
-    let t215 = t73 - p.i5yz + t74 + t214;
-    let t216 = t7 * t215;
-    let t217 = p.o5x * t8 * t77;
-    let t218 = p.o5x * (t76 - t78);
-    let t219 = p.i4xy - t79 + t9 * t205 + t210 + t216 + t217 + t218;
-    let t220 = t4 * t219;
-    let t221 = p.o4x * t9 * t70;
-    let t222 = p.o4x * t8 * t77;
-    let t223 = t76 - t78 - t80;
-    let t224 = p.o4x * t223;
-    let t225 = t199 + 2.0 * t220 + 2.0 * t221 + 2.0 * t222 + 2.0 * t224;
-    let t226 = t5 * t225;
-    let t227 = t184 + 2.0 * t189;
-    let t228 = t135 + 2.0 * t138 + t139;
-    let t229 = t11 * t228;
-    let t230 = p.m7 * (t40 - t41 + t142);
-    let t231 = p.i5xx - p.i5yy + p.i6xx - p.i6zz + p.i7xx - p.i7yy + t81 + t82
-        + 2.0 * t229 + t230;
-    let t232 = p.i5xx - p.i5yy + p.i6xx - p.i6zz + p.i7xx - p.i7yy + t81 + t82
-        + t9 * t227 + 2.0 * t229 + t230;
-    let t233 = t7 * t232;
-    let t234 = t10 * t134;
-    let t235 = t11 * t158;
-    let t236 = t169 + t234 + 2.0 * t235;
-    let t237 = t51 - p.i6xz - p.i7xy + t83 + t11 * t236;
-    let t238 = t8 * t237;
-    let t239 = t9 * t213;
-    let t240 = p.i5xy - t56 + t238 + t239;
-    let t241 = t6 * t240;
-    let t242 = t86 + t87 + t233 + 2.0 * t241;
-    let t243 = p.o4x * t4 * t77;
-    let t244 = t120 + t243;
-    let t245 = t144 + 2.0 * t153 + 2.0 * t6 * t244;
-    let t246 = t9 * t245;
-    let t247 = p.o4x * t4 * t96;
-    let t248 = t97 + t247;
-    let t249 = t8 * t248 + p.m5 * p.c5x * (p.o5x + t19);
-    let t250 = p.o5x * t98;
-    let t251 = t88 + t250;
-    let t252 = p.o4x * t251;
-    let t253 = p.i3yy - p.i3xx - p.i4xx + p.i4zz - p.i5xx + p.i5yy - p.i6xx + p.i6zz
-        - p.i7xx + p.i7yy + p.m3 * (t16 - t15) + 2.0 * t161 + t226 + 2.0 * t7 * t242
-        + t246 + 2.0 * t6 * t249 + 2.0 * p.o4x * t4 * t251
-        + p.m7 * (t41 - t40 + t101 + t104 + t162) + p.m5 * (t28 - t27 + t101 + t104)
-        + p.m6 * (t35 - t48 + t101 + t104) + p.m4 * (t25 - t89 + t104);
-    let t254 = t3 * t253;
-    let t255 = t6 * t165;
-    let t256 = t7 * t240;
-    let t257 = p.o5x * t8 * t96;
-    let t258 = p.o5x * t9 * t77;
-    let t259 = p.o5x * p.m5 * p.c5x;
-    let t260 = t255 + 2.0 * t256 + t257 + t258 + t259;
-    let t261 = t4 * t260;
-    let t262 = p.i5xz + p.i6xy - t46 + t147 + t150 + t151 + t207 + t208 + t9 * t202;
-    let t263 = t5 * t262;
-    let t264 = p.o4x * t8 * t96;
-    let t265 = p.o4x * t9 * t77;
-    let t266 = p.o4x * p.m5 * p.c5x;
-    let t267 = t264 + t265 + t266;
-    let t268 = t261 + t263 + t264 + t265 + t266;
-    let t269 = t9 * t237;
-    let t270 = t8 * t176;
-    let t271 = p.i5yz - t74 + t90 + t270;
-    let t272 = p.i5yz - t74 + t90 + t269 + t270;
-    let t273 = t5 * t272;
-    let t274 = p.o4x * t60 + t91 + t273;
-    let t275 = p.i4xz - p.i5xy + t56 - t92 + t172 + t177;
-    let t276 = t4 * t275;
-    let t277 = p.o4x * p.m4 * p.c4z;
-    let t278 = t93 - p.i3xy + t130 + t7 * t268 + t6 * t274 + t276 - t277;
-    let t279 = t254 + 2.0 * t2 * t278;
-    let t280 = 2.0 * t87 + t233 + 2.0 * t241;
-    let t281 = t7 * t280;
-    let t282 = t128 + t144 + 2.0 * t153 + t206;
-    let t283 = t157 + 2.0 * t159 + 2.0 * p.m7 * p.c7y * (-p.o7x - t30);
-    let t284 = t69 + p.m7 * (p.o7x + t38);
-    let t285 = p.o5x * t6 * t284;
-    let t286 = t95 + t285;
-    let t287 = p.i4yy - p.i4xx - p.i5xx + p.i5zz - p.i6xx + p.i6yy - p.i7xx + p.i7zz
-        + p.m5 * (t28 - t64 + p.o5x * (p.o5x + 2.0 * t26) + t94) + p.m4 * (t25 - t24)
-        + t281 + 2.0 * t9 * t282 + t11 * t283 + 2.0 * t8 * t286
-        + p.m7 * (t41 - t44 + t101 - t102 + t162) + p.m6 * (t35 - t34 + t101 - t102);
-    let t288 = t5 * t287;
-    let t289 = t8 * t183;
-    let t290 = t9 * t152;
-    let t291 = t95 + t289 + 2.0 * t290;
-    let t292 = t6 * t291;
-    let t293 = t7 * t237;
-    let t294 = t97 + t292 + t293;
-    let t295 = p.o5y * t8 * t96;
-    let t296 = p.m5 * p.c5x * (p.o5y + p.c5z);
-    let t297 = t46 - p.i5xz - p.i6xy - t151 + t185 + t187 + t295 + t296;
-    let t298 = t6 * t297;
-    let t299 = t7 * t271;
-    let t300 = p.o5x * t8 * t67;
-    let t301 = p.o5x * (t78 + t99);
-    let t302 = t79 - p.i4xy + t9 * t294 + t298 + t299 + t300 + t301;
-    let t303 = t4 * t302;
-    let t304 = p.o3y * t8 * t70;
-    let t305 = p.o3y * t9 * t67;
-    let t306 = p.o3y * p.m5 * p.c5x;
-    let t307 = t304 + t305 - t306;
-    let t308 = t6 * t307;
-    let t309 = p.o3y * t7 * t60;
-    let t310 = p.o4x * t9 * t96;
-    let t311 = p.o4x * t8 * t67;
-    let t312 = t78 + t80 + t99;
-    let t313 = p.o4x * t312;
-    let t314 = p.o5x * t75;
-    let t315 = t314 - t88;
-    let t316 = p.o3y * t315;
-    let t317 = t288 + 2.0 * t303 + t308 + t309 + t310 + t311 + t313 + t316;
-    let t318 = 2.0 * t61 + 2.0 * t100 + t166 + 2.0 * t179;
-    let t319 = p.o3y * t70 + p.o4x * t6 * t67;
-    let t320 = t131 + t184 + 2.0 * t189 + t190 + t4 * t319;
-    let t321 = t119 + p.o4x * t6 * t70;
-    let t322 = p.o3y * t223;
-    let t323 = p.m5 * p.c5x * t6;
-    let t324 = t314 - t88 - t323;
-    let t325 = t8 * t321 + t322 + p.o4x * t324;
-    let t326 = p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
-        + p.i6xx - p.i6yy + p.i7xx - p.i7zz + p.m3 * (t105 - t16 + t106)
-        + p.m2 * (t13 - t14) + t193 + 2.0 * t197 + t3 * t279 + 2.0 * t5 * t317
-        + t7 * t318 + 2.0 * t9 * t320 + 2.0 * t4 * t325
-        + p.m5 * (t62 - t28 + t63 + t64 + t103 - t104)
-        + p.m7 * (t44 - t41 - t101 + t102 + t103 - t104 + t142)
-        + p.m6 * (t34 - t35 - t101 + t102 + t103 - t104)
-        + p.m4 * (t24 - t25 + t103 - t104);
-    let t327 = t4 * t287;
-    let t328 = t5 * t219;
-    let t329 = t6 * t267;
-    let t330 = p.o4x * t7 * t85;
-    let t331 = p.o3y * t9 * t96;
-    let t332 = p.o3y * t8 * t67;
-    let t333 = p.o3y * t312;
-    let t334 = t252 + t327 + 2.0 * t328 + t329 + t330 + t331 + t332 + t333;
-    let t335 = t95 + t107 + t289 + 2.0 * t290;
-    let t336 = t97 + t247 + t293 + t6 * t335;
-    let t337 = t9 * t336;
-    let t338 = p.o4x * t67 + p.o3y * t6 * t70;
-    let t339 = t309 + t313 + t8 * t338 + p.o3y * t324;
-    let t340 = t4 * t339;
-    let t341 = p.m3 * p.c3x;
-    let t342 = p.o3y * (p.o4x * (-p.m4 - p.m5 - p.m6 - p.m7) - t341);
-    let t343 = p.m3 * p.c3x * p.c3z;
-    let t344 = t79 - p.i3xz - p.i4xy + t298 + t299 + t300 + t301 + t337 + t340 + t342
-        + t343;
-    let t345 = t79 - p.i3xz - p.i4xy + t298 + t299 + t300 + t301 + t5 * t334 + t337
-        + t340 + t342 + t343;
-    let t346 = t6 * t232;
-    let t347 = t7 * t178;
-    let t348 = p.o5x * t8 * t70;
-    let t349 = p.o5x * t9 * t67;
-    let t350 = t346 - t259 + 2.0 * t347 + t348 + t349;
-    let t351 = t5 * t350;
-    let t352 = t4 * t262;
-    let t353 = p.o3y * t8 * t96;
-    let t354 = p.o3y * t9 * t77;
-    let t355 = t306 + t353 + t354;
-    let t356 = t306 + t351 + t352 + t353 + t354;
-    let t357 = t4 * t272;
-    let t358 = p.o3y * t60 + t108 + t357;
-    let t359 = p.i5xy - p.i4xz - t56 + t92 + t238 + t239;
-    let t360 = t5 * t359;
-    let t361 = p.i3yz + t109 + t112 - t113 + t360;
-    let t362 = p.i3yz + t109 + t112 - t113 + t7 * t356 + t6 * t358 + t360;
-    let t363 = t3 * t362;
-    let t364 = p.i2xy - p.m2 * p.c2x * p.c2y + t2 * t345 + t363;
-    let t365 = t1 * t326 + 2.0 * t0 * t364;
-    let t366 = t264 + t266;
-    let t367 = t6 * t366;
-    let t368 = t252 + t330 + t367;
-    let t369 = t4 * t368;
-    let t370 = t257 + t259;
-    let t371 = t6 * t370;
-    let t372 = p.o5x * t7 * t85;
-    let t373 = p.m7 * (t40 + t41 + t101 + t104 + t114);
-    let t374 = p.m5 * (t27 + t28 + t101 + t104);
-    let t375 = p.m6 * (t35 + t48 + t101 + t104);
-    let t376 = p.m4 * (t25 + t89 + t104);
-    let t377 = t2 * t253;
-    let t378 = t4 * t350;
-    let t379 = t46 - p.i5xz - p.i6xy - t151 + t185 + t187 + t295 + t296 + t9 * t291;
-    let t380 = t5 * t379;
-    let t381 = p.o4x * t8 * t70;
-    let t382 = p.o4x * t9 * t67;
-    let t383 = t381 - t266 + t382;
-    let t384 = t378 - t266 + t380 + t381 + t382;
-    let t385 = t9 * t171;
-    let t386 = t73 - p.i5yz + t74 + t214 + t385;
-    let t387 = t5 * t386;
-    let t388 = p.o4x * t85 + t116 + t387;
-    let t389 = t4 * t359;
-    let t390 = p.i3xy - t93 + t125 + t277 + t7 * t384 + t6 * t388 + t389;
-    let t391 = t3 * t390;
-    let t392 = t377 + 2.0 * t391;
-    let t393 = t4 * t198;
-    let t394 = t5 * t302;
-    let t395 = t6 * t383;
-    let t396 = p.o3y * t9 * t70;
-    let t397 = p.o3y * t8 * t77;
-    let t398 = p.o4x * t315;
-    let t399 = t322 + t393 + 2.0 * t394 + t395 + p.o4x * t7 * t60 + t396 + t397 + t398;
-    let t400 = t68 + t117 + t200 + 2.0 * t201;
-    let t401 = p.o4x * t4 * t70;
-    let t402 = t71 + t401;
-    let t403 = t71 + t204 + t6 * t400 + t401;
-    let t404 = t121 + p.o3y * t6 * t96;
-    let t405 = p.o3y * t7 * t85;
-    let t406 = t224 + t8 * t404 + t405 + p.o3y * (t88 + t250 + t323);
-    let t407 = p.i3xz + p.i4xy - t79 + t210 + t216 + t217 + t218 - t343 + t5 * t399
-        + t9 * t403 + t4 * t406 + p.o3y * (t341 + p.o4x * (p.m4 + p.m5 + p.m6 + p.m7));
-    let t408 = t1 * t392 + t0 * t407;
-    let t409 = t7 * t176;
-    let t410 = t118 + t6 * t227 + 2.0 * t409;
-    let t411 = t4 * t202;
-    let t412 = t119 + t5 * t410 + t411;
-    let t413 = t120 + t6 * t154 + 2.0 * t7 * t213;
-    let t414 = t5 * t202;
-    let t415 = t121 + t4 * t413 + t414;
-    let t416 = t0 * t2 * t412 + t1 * t415;
-    let t417 = t71 + 2.0 * t204;
-    let t418 = t6 * t231 - t259 + t8 * t417 + 2.0 * t7 * t57;
-    let t419 = t4 * t209;
-    let t420 = t306 + t353;
-    let t421 = t306 + t353 + t5 * t418 + t419;
-    let t422 = t97 + 2.0 * t293;
-    let t423 = t259 + t6 * t164 + t8 * t422 + 2.0 * t7 * t84;
-    let t424 = t5 * t209;
-    let t425 = t264 + t266 + t4 * t423 + t424;
-    let t426 = t9 * t416 + t0 * t2 * t421 + t1 * t425;
-    let t427 = t0 * t2 * t358 + t1 * t274;
-    let t428 = p.m2 * p.c2y * p.c2z - p.i2yz + t2 * t361;
-    let t429 = t93 - p.i2xz - p.i3xy + p.m2 * p.c2x * p.c2z + t130 + t276 - t277;
-    let t430 = p.i5xy - p.i4xz - t56 + t92 + t122 + t238 + t239 + t7 * t350;
-    let t431 = t2 * t334 + t3 * t430;
-    let t432 = t1 * t431 + t0 * t225;
-    let t433 = t110 - p.i4yz + t7 * t262 + t6 * t272;
-    let t434 = p.o3y * t6 * t60;
-    let t435 = p.i3yz + t109 - t113 + t4 * t433 + t7 * t355 + t434;
-    let t436 = t2 * t344 + t3 * t435;
-    let t437 = p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz + t17 + t246 + 2.0 * t369
-        + 2.0 * t371 + 2.0 * t372 + t373 + t374 + t375 + t376;
-    let t438 = t378 + t380;
-    let t439 = 2.0 * t61 + t100 + t166 + 2.0 * t179 + p.o3y * t5 * t85;
-    let t440 = t3 * t439;
-    let t441 = t2 * t438 + t440;
-    let t442 = t331 + t332 + t333 + t395 + t398;
-    let t443 = t6 * t355;
-    let t444 = t310 + t311 + t313 + t443 + p.o3y * t251;
-    let t445 = t135 + 2.0 * t138 + 2.0 * p.m7 * p.c7y * (p.o7x + t30 + t31);
-    let t446 = t349 - t259 + p.o5x * t8 * t194;
-    let t447 = p.o5y * t9 * t194;
-    let t448 = p.o5y * t8 * t77;
-    let t449 = t4 * t442 - p.i4zz - p.i5yy - p.i6zz - p.i7yy + t5 * t444 + t11 * t445
-        + 2.0 * t6 * t446 + 2.0 * t447 + 2.0 * t448
-        + p.m7 * (t142 - t41 - t44 - t101 - t102) + p.m5 * (t94 - t28 - t64 - t101)
-        + p.m6 * (-t34 - t35 - t101 - t102) + p.m4 * (-t24 - t25);
-    let t450 = t3 * t449;
-    let t451 = t116 + t387;
-    let t452 = t125 + t389 + t6 * t451;
-    let t453 = t7 * t441 + t450 + t2 * t452;
-    let t454 = t5 * t260;
-    let t455 = t4 * t379;
-    let t456 = t454 + t455;
-    let t457 = t7 * t456;
-    let t458 = t4 * t386;
-    let t459 = t126 + t458;
-    let t460 = t6 * t459;
-    let t461 = t5 * t275;
-    let t462 = t127 + t457 + t460 + t461;
-    let t463 = t292 + t293;
-    let t464 = t128 + t144 + 2.0 * t153;
-    let t465 = t5 * t464;
-    let t466 = p.o3y * t6 * t67 + t4 * t463 + t465;
-    let t467 = t298 + t299;
-    let t468 = p.i5zz + p.i6yy + p.i7zz + t29 + t115 + t132 + t371 + t372;
-    let t469 = t5 * t468;
-    let t470 = t304 - t306;
-    let t471 = t309 + t9 * t466 + t4 * t467 + t469 + t6 * t470;
-    let t472 = t68 + t117 + t200 + 2.0 * t201 + p.o4x * t5 * t77;
-    let t473 = p.o3y * t4 * t96;
-    let t474 = p.o4x * t5 * t96;
-    let t475 = t206 + t473 + t474;
-    let t476 = t8 * t475;
-    let t477 = p.i5xz + p.i6xy - t46 + p.m5 * p.c5x * (t21 - p.o5y - p.c5z + t22) + t147
-        + t150 + t151 + t9 * t472 + t476;
-    let t478 = p.o3y * t4 * t60;
-    let t479 = p.o4x * t5 * t60;
-    let t480 = p.i5yz - t74 + t90 + t269 + t270 + t478 + t479;
-    let t481 = t7 * t477 + t6 * t480;
-    let t482 = t3 * t481;
-    let t483 = t2 * t471 + t482;
-    let t484 = t203 + t204;
-    let t485 = t5 * t484;
-    let t486 = t4 * t464;
-    let t487 = p.o4x * t6 * t77 + t485 + t486;
-    let t488 = t9 * t487;
-    let t489 = t210 + t216;
-    let t490 = t5 * t489;
-    let t491 = t4 * t468;
-    let t492 = t330 + t367 + t488 + t490 + t491;
-    let t493 = t135 + 2.0 * t138 + p.m7 * p.c7y * (2.0 * p.o7x + t31);
-    let t494 = p.m7 * (t142 - t41 - t44);
-    let t495 = p.m6 * (-t34 - t35);
-    let t496 = t447 - p.i6zz - p.i7yy + t448 + t11 * t493 + t494 + t495;
-    let t497 = t238 + t239;
-    let t498 = t6 * t497;
-    let t499 = t7 * t496 + t498;
-    let t500 = p.o5x * p.c7y * t7;
-    let t501 = p.o7x * p.c7x;
-    let t502 = t167 + 2.0 * t168 + p.m7 * (t500 - t501);
-    let t503 = p.i6xz + p.i7xy + t50 - t51 + t11 * t502 + p.o5x * t7 * t194;
-    let t504 = p.i6yz - t55 + t211 + t212 + p.o5x * t7 * t77;
-    let t505 = t9 * t503 + t8 * t504;
-    let t506 = t5 * t505;
-    let t507 = t331 + t332;
-    let t508 = t4 * t499 + t506 + t7 * t507;
-    let t509 = t9 * t475;
-    let t510 = p.o4x * t5 * t67;
-    let t511 = t95 + t107 + t510;
-    let t512 = t141 - p.i6zz - p.i7yy + t494 + t495 + t509 + t8 * t511;
-    let t513 = p.o3y * t5 * t96;
-    let t514 = t71 + t204 + t401 + t513;
-    let t515 = p.o4x * t4 * t67;
-    let t516 = p.o3y * t5 * t77;
-    let t517 = t118 + t409 + t515 + t516;
-    let t518 = t6 * t512 + t8 * t514 + t9 * t517;
-    let t519 = t3 * t518;
-    let t520 = t2 * t508 + t519;
-    let t521 = t157 + 2.0 * t159 + p.m7 * p.c7y * (-2.0 * p.o7x - t31);
-    let t522 = p.o5y * t9 * t284;
-    let t523 = p.o5y * t8 * t67;
-    let t524 = p.m7 * (t41 + t44 + t162);
-    let t525 = p.i6zz + p.i7yy + t36 + t11 * t521 + t522 + t523 + t524;
-    let t526 = t7 * t525;
-    let t527 = t172 + t177;
-    let t528 = t526 + t6 * t527;
-    let t529 = t5 * t528;
-    let t530 = t4 * t505;
-    let t531 = t221 + t222;
-    let t532 = t7 * t531;
-    let t533 = t529 + t530 + t532;
-    let t534 = p.m7 * (p.o7x * t133 - t40 - t41);
-    let t535 = t534 - p.i7zz;
-    let t536 = t9 * t535;
-    let t537 = t147 + t150;
-    let t538 = t8 * t537;
-    let t539 = p.o5y * p.m7 * t133;
-    let t540 = t536 + t538 + t539;
-    let t541 = t6 * t540;
-    let t542 = p.c7z - t33;
-    let t543 = p.m7 * p.c7y * t542 - p.i7yz;
-    let t544 = p.m7 * p.c7x * t542 - p.i7xz;
-    let t545 = t10 * t543 + t11 * t544;
-    let t546 = t541 + t7 * t545;
-    let t547 = p.o5x * p.m7 * t54;
-    let t548 = t534 - p.i7zz + p.o5x * p.m7 * t7 * t54;
-    let t549 = t185 + t187;
-    let t550 = t9 * t549;
-    let t551 = p.o5x * p.m7 * t133;
-    let t552 = t8 * t548 + t550 + p.o5x * p.m7 * t6 * t133;
-    let t553 = t5 * t552;
-    let t554 = t38 - t39;
-    let t555 = t4 * t546 + t553 + p.o3y * p.m7 * t6 * t554
-        + p.o3y * p.m7 * t7 * t8 * t72;
-    let t556 = t8 * t174 + p.m7 * p.c7x * (p.o5y + t12 - t21 - t22);
-    let t557 = t8 * t186 + p.m7 * p.c7y * (t21 - p.o5y - t12 + t22);
-    let t558 = t10 * t556 + t11 * t557 + t9 * t45;
-    let t559 = p.m7 * p.c7y * t10 * t123 + p.m7 * p.c7x * t11 * t123;
-    let t560 = t211 + t212 + t8 * t559;
-    let t561 = p.m7 * p.c7y * t10 * t129 + p.m7 * p.c7x * t11 * t129;
-    let t562 = t7 * t558 + t6 * t560 + t9 * t561;
-    let t563 = t3 * t562;
-    let t564 = t2 * t555 + t563;
-    let t565 = p.m7 * (t40 + t41 + p.o7x * t554);
-    let t566 = p.i7zz + t565;
-    let t567 = t8 * t549;
-    let t568 = p.o5y * p.m7 * t554;
-    let t569 = t9 * t566 + t567 + t568;
-    let t570 = t33 - p.c7z;
-    let t571 = p.i7yz + p.m7 * p.c7y * t570;
-    let t572 = p.i7xz + p.m7 * p.c7x * t570;
-    let t573 = t10 * t571 + t11 * t572;
-    let t574 = t7 * t573;
-    let t575 = t6 * t569 + t574;
-    let t576 = t5 * t575;
-    let t577 = t4 * t552;
-    let t578 = p.o4x * p.m7 * t6 * t133;
-    let t579 = p.o4x * p.m7 * t8 * t54;
-    let t580 = p.o4x * p.m7 * t7 * t8 * t54;
-    let t581 = t576 + t577 + t578 + t580;
-    let t582 = t288 + 2.0 * t303 + 2.0 * t310 + 2.0 * t311 + 2.0 * t313;
-    let t583 = t61 + t100 + t166 + 2.0 * t179;
-    let t584 = t118 + t515;
-    let t585 = t184 + 2.0 * t189 + 2.0 * t6 * t584;
-    let t586 = t8 * t402 + p.m5 * p.c5x * (-p.o5x - t19);
-    let t587 = p.i3xx - p.i3yy + p.i4xx - p.i4zz + p.i5xx - p.i5yy + p.i6xx - p.i6zz
-        + p.i7xx - p.i7yy + p.m3 * (t15 - t16) + 2.0 * t229 + t5 * t582 + 2.0 * t7 * t583
-        + t9 * t585 + 2.0 * t6 * t586 + 2.0 * p.o4x * t4 * t315
-        + p.m7 * (t40 - t41 - t101 - t104 + t142) + p.m5 * (t27 - t28 - t101 - t104)
-        + p.m6 * (t48 - t35 - t101 - t104) + p.m4 * (t89 - t25 - t104);
-    let t588 = t2 * t390;
-    let t589 = t3 * t587 + 2.0 * t588;
-    let t590 = p.o3y * t5 * t60;
-    let t591 = 2.0 * t86 + 2.0 * t87 + t233 + 2.0 * t241 + 2.0 * t590;
-    let t592 = t252 + t322 + t329 + t396 + t397;
-    let t593 = t221 + t222 + t224 + t308 + t316;
-    let t594 = t157 + 2.0 * t159 + 2.0 * p.m7 * p.c7y * (-p.o7x - t30 - t31);
-    let t595 = t11 * t594;
-    let t596 = t258 + t259 + p.o5x * t8 * t284;
-    let t597 = t6 * t596;
-    let t598 = t2 * t362;
-    let t599 = t261 + t263;
-    let t600 = t2 * t439;
-    let t601 = t3 * t599 + t600;
-    let t602 = t2 * t449;
-    let t603 = t91 + t273;
-    let t604 = t130 + t276 + t6 * t603;
-    let t605 = t4 * t484;
-    let t606 = t131 + t184 + 2.0 * t189;
-    let t607 = p.o3y * t6 * t77 + t605 + t5 * t606;
-    let t608 = t4 * t489;
-    let t609 = t348 - t259;
-    let t610 = p.m5 * (-t27 - t28) - p.i5zz - p.i6yy - p.i7zz + p.m6 * (-t35 - t48)
-        + t6 * t609 + p.o5x * t7 * t60
-        + p.m7 * (p.o7x * (2.0 * t39 - p.o7x - 2.0 * t38) - t40 - t41);
-    let t611 = t405 + t9 * t607 + t608 + t5 * t610 + t6 * t420;
-    let t612 = t2 * t481;
-    let t613 = t2 * t518;
-    let t614 = t4 * t528;
-    let t615 = t234 + 2.0 * t235 + p.m7 * (t501 - t500);
-    let t616 = t51 - p.i6xz - p.i7xy + t83 + t11 * t615 + p.o5x * t7 * t284;
-    let t617 = p.o5x * t7 * t67;
-    let t618 = t55 - p.i6yz + t173 + t175 + t617;
-    let t619 = t9 * t616 + t8 * t618;
-    let t620 = t396 + t397;
-    let t621 = t614 + t5 * t619 + t7 * t620;
-    let t622 = t4 * t575;
-    let t623 = p.o5x * p.m7 * t72;
-    let t624 = p.i7zz + t565 + p.o5x * p.m7 * t7 * t72;
-    let t625 = t9 * t537;
-    let t626 = p.o5x * p.m7 * t554;
-    let t627 = p.o5x * p.m7 * t6 * t554;
-    let t628 = t8 * t624 + t625 + t627;
-    let t629 = p.o3y * p.m7 * t6 * t133;
-    let t630 = p.o3y * p.m7 * t8 * t54;
-    let t631 = p.o3y * p.m7 * t7 * t8 * t54;
-    let t632 = t622 + t5 * t628 + t629 + t631;
-    let t633 = t2 * t562;
-    let t634 = t6 * t525;
-    let t635 = t7 * t497;
-    let t636 = t7 * t540;
-    let t637 = t6 * t573;
-    let t638 = t8 * t535;
-    let t639 = t0 * t365;
-    let t640 = t1 * (t0 * t326 - 2.0 * t1 * t364);
-    let t641 = t1 * (t2 * t279 + t3 * (t377 - 2.0 * t3 * t278))
-        + 2.0 * t0 * (t598 - t3 * t345);
-    let t642 = t4 * t225;
-    let t643 = t393 - 2.0 * t328;
-    let t644 = t5 * t643;
-    let t645 = p.o4x * t5 * t6 * t9 * t77;
-    let t646 = p.o4x * p.m5 * p.c5x * t5;
-    let t647 = t642 + t644 - 2.0 * t645 - 2.0 * p.o4x * t5 * t7 * t85
-        + 2.0 * t6 * (-p.o4x * t5 * t8 * t96 - t646) - 2.0 * p.o4x * t5 * t251;
-    let t648 = t352 - t454;
-    let t649 = t357 - t126;
-    let t650 = t6 * t649;
-    let t651 = t5 * (t327 - 2.0 * t394);
-    let t652 = p.o4x * t5 * t7 * t60;
-    let t653 = 2.0 * t220 - t288;
-    let t654 = t9 * (-t474 - p.o3y * t5 * t6 * t67);
-    let t655 = t5 * t339;
-    let t656 = t116 - t273;
-    let t657 = t389 - t130 + t7 * (t378 - t263) + t6 * t656;
-    let t658 = t1
-        * (t1
-            * (t3 * (t3 * t647 + 2.0 * t2 * (t112 - t461 + t7 * t648 + t650))
-                + 2.0 * t4 * t317 + 2.0 * t651 - 2.0 * t652 - 2.0 * t5 * t9 * t319
-                - 2.0 * t5 * t325)
-            + 2.0 * t0 * (t2 * (t4 * t334 + t5 * t653 + t654 - t655) + t3 * t657));
-    let t659 = t5 * t368;
-    let t660 = p.o5x * p.m5 * p.c5x * t7;
-    let t661 = t255 - 2.0 * t347;
-    let t662 = t7 * t661;
-    let t663 = p.o5x * p.m7 * p.c7y * t7 * t8 * t11;
-    let t664 = p.o5x * t7 * t8 * t194;
-    let t665 = 2.0 * t660 + t6 * t180 + t662 - 2.0 * p.o5x * t7 * t9 * t67 - 2.0 * t663
-        - 2.0 * t664;
-    let t666 = t6 * t171;
-    let t667 = t666 - t7 * t202;
-    let t668 = t7 * t209;
-    let t669 = t6 * t215;
-    let t670 = t9 * t667 - t668 + t669;
-    let t671 = t5 * t665 + 2.0 * t4 * t670;
-    let t672 = t5 * t671;
-    let t673 = t7 * t9 * t244;
-    let t674 = t7 * (t346 - 2.0 * t256);
-    let t675 = t672 - 2.0 * t673 + 2.0 * t6 * t242 + 2.0 * t674 - 2.0 * t7 * t249;
-    let t676 = 2.0 * t241 - t166;
-    let t677 = t6 * t280;
-    let t678 = 2.0 * t663 - 2.0 * t660 + t674 + t677 - 2.0 * p.o5x * t7 * t9 * t77
-        - 2.0 * p.o5x * t7 * t8 * t284;
-    let t679 = t5 * t678;
-    let t680 = t6 * t237;
-    let t681 = t680 - t7 * t291;
-    let t682 = t7 * t297;
-    let t683 = t6 * t271;
-    let t684 = t9 * t681 - t682 + t683;
-    let t685 = t4 * t684;
-    let t686 = p.o4x * t6 * t85;
-    let t687 = t4 * t678 + 2.0 * t5 * t670 - t7 * t267 + t686;
-    let t688 = t9 * (t680 - t7 * t335);
-    let t689 = p.o3y * p.m5 * p.c5x * t7;
-    let t690 = t4 * (t434 - p.o3y * t7 * t8 * t70 + t689);
-    let t691 = 2.0 * t179 - t233;
-    let t692 = t6 * t356 + t5 * t7 * t691 - t7 * t358;
-    let t693 = t1
-        * (t1
-            * (2.0 * t660 + t662 - 2.0 * t663 - 2.0 * t664
-                + t3 * (t3 * t675 + 2.0 * t2 * (t6 * t268 + t4 * t7 * t676 - t7 * t274))
-                + 2.0 * t5 * (t434 + t679 + 2.0 * t685 - t7 * t307) + t6 * t318
-                + 2.0 * t9 * (-t617 - p.o4x * t4 * t7 * t67)
-                + 2.0 * t4 * (p.o4x * p.m5 * p.c5x * t7 - p.o4x * t7 * t8 * t70))
-            + 2.0 * t0 * (t2 * (t683 - t682 + t5 * t687 + t688 + t690) + t3 * t692));
-    let t694 = t7 * t366;
-    let t695 = t4 * (t686 - t694);
-    let t696 = t7 * t370;
-    let t697 = t8 * t154;
-    let t698 = t200 - 2.0 * t290;
-    let t699 = t9 * t698;
-    let t700 = t697 + t699;
-    let t701 = t270 - t385;
-    let t702 = t6 * t701;
-    let t703 = t7 * t700 + 2.0 * t702;
-    let t704 = t7 * t703;
-    let t705 = t289 - 2.0 * t201;
-    let t706 = t9 * t705;
-    let t707 = p.o5x * p.m7 * p.c7y * t6 * t9 * t11;
-    let t708 = t9 * t196;
-    let t709 = t704 + 2.0 * t8 * t191 + 2.0 * t706 - 2.0 * t707 - 2.0 * t708;
-    let t710 = 2.0 * t189 - t144;
-    let t711 = t6 * t9 * t710;
-    let t712 = p.o5y * t6 * t9 * t70;
-    let t713 = t7 * t9 * t213;
-    let t714 = t8 * t205 - t258 + t711 - t712 - t713;
-    let t715 = 2.0 * t381 - 2.0 * t265 + t5 * t709 + 2.0 * t4 * t714;
-    let t716 = t5 * t715;
-    let t717 = t8 * t245;
-    let t718 = t706 + t8 * t227;
-    let t719 = t214 - t269;
-    let t720 = t6 * t719;
-    let t721 = t7 * (t7 * t718 + 2.0 * t720);
-    let t722 = t699 + t716 + t717 + 2.0 * t721 - 2.0 * t6 * t9 * t248;
-    let t723 = t7 * t719;
-    let t724 = p.o5x * t9 * t96;
-    let t725 = t217 + t6 * t700 + 2.0 * t723 - t724;
-    let t726 = t4 * t725;
-    let t727 = t9 * t710;
-    let t728 = t8 * t202 - p.o5y * t9 * t70 + t727;
-    let t729 = t5 * t728;
-    let t730 = t238 - t177;
-    let t731 = t5 * t6 * t730;
-    let t732 = t4 * t701;
-    let t733 = 2.0 * t699 + 2.0 * t707 + t721 + 2.0 * t8 * t282 - 2.0 * t9 * t286;
-    let t734 = t5 * t733;
-    let t735 = 2.0 * t153 - t184;
-    let t736 = t6 * t9 * t735;
-    let t737 = p.o5y * t6 * t9 * t96;
-    let t738 = t7 * t9 * t176;
-    let t739 = t8 * t294 - t349 + t736 - t737 - t738;
-    let t740 = t4 * t739;
-    let t741 = t6 * (t332 - t396);
-    let t742 = t6 * (t222 - t310);
-    let t743 = t353 - t305 + t4 * t733 + 2.0 * t5 * t714 + t742;
-    let t744 = t8 * t336;
-    let t745 = t4 * t9 * t338;
-    let t746 = t300 + t6 * t718 + 2.0 * t7 * t701 - p.o5x * t9 * t70;
-    let t747 = t7 * (t397 - t331 + t5 * t746 + t4 * t728) + t4 * t6 * t730 + t5 * t719;
-    let t748 = t1
-        * (t1
-            * (t704 + 2.0 * t706 - 2.0 * t707 - 2.0 * t708
-                + t3
-                    * (t3 * t722
-                        + 2.0 * t2 * (t7 * (t222 - t310 + t726 + t729) + t731 + t732))
-                + 2.0 * t5 * (t264 - t382 + t734 + 2.0 * t740 + t741) + 2.0 * t8 * t320
-                - 2.0 * t4 * t9 * t321)
-            + 2.0 * t0
-                * (t2 * (t736 - t349 - t737 - t738 + t5 * t743 + t744 - t745)
-                    + t3 * t747));
-    let t749 = p.o4x * t6 * t9 * t96;
-    let t750 = p.o4x * t4 * t6 * t9 * t96;
-    let t751 = p.o5x * t6 * t9 * t96;
-    let t752 = t10 * t140;
-    let t753 = t11 * (t234 - 2.0 * t168);
-    let t754 = p.o7x * p.m7 * p.c7x * t11;
-    let t755 = t752 + t753 + 2.0 * t754;
-    let t756 = t9 * t755;
-    let t757 = t173 - t212;
-    let t758 = t8 * t757;
-    let t759 = t756 + 2.0 * t758;
-    let t760 = t9 * t759;
-    let t761 = t10 * t160;
-    let t762 = t11 * (t167 - 2.0 * t235);
-    let t763 = t760 - 2.0 * t754 + 2.0 * t761 + 2.0 * t762;
-    let t764 = t7 * t763;
-    let t765 = t11 * (2.0 * t138 - t157);
-    let t766 = t43 + t10 * t170 + t765;
-    let t767 = t185 - t150;
-    let t768 = t8 * t766 + t9 * t767;
-    let t769 = t6 * t768;
-    let t770 = t10 * t181;
-    let t771 = t762 - 2.0 * t754 + t770;
-    let t772 = t9 * t771;
-    let t773 = t211 - t175;
-    let t774 = t8 * t773;
-    let t775 = p.o5y * p.m7 * t54;
-    let t776 = t10 * t192;
-    let t777 = p.o5x * p.m7 * p.c7x * t6 * t8 * t11;
-    let t778 = t753 + 2.0 * t754 + t7 * (2.0 * t551 + t764 + 2.0 * t769)
-        + 2.0 * t9 * (t772 + 2.0 * t774 + t775) + t776 + 2.0 * t777;
-    let t779 = t9 * t773;
-    let t780 = t8 * t755 + 2.0 * t779;
-    let t781 = t6 * t780;
-    let t782 = t7 * t766;
-    let t783 = p.o5y * p.m7 * t8 * t72;
-    let t784 = t173 - t212 + t783;
-    let t785 = t6 * t784;
-    let t786 = t147 - t187;
-    let t787 = t8 * t786;
-    let t788 = t7 * (t539 + t787);
-    let t789 = t9 * (t623 + t781 + t782) + t785 + t788;
-    let t790 = p.o4x * p.m7 * t9 * t72;
-    let t791 = t5 * t778 + 2.0 * t4 * t789 + 2.0 * t790;
-    let t792 = t5 * t791;
-    let t793 = p.o4x * p.m7 * t4 * t554;
-    let t794 = t772 + 2.0 * t774;
-    let t795 = t9 * t794;
-    let t796 = t10 * t228;
-    let t797 = 2.0 * t753 + 2.0 * t754 + t795 + 2.0 * t796;
-    let t798 = t7 * t797;
-    let t799 = t11 * (2.0 * t159 - t135);
-    let t800 = t10 * t236 - t43 + t799;
-    let t801 = t8 * t800;
-    let t802 = t9 * t786;
-    let t803 = t801 + t802;
-    let t804 = t6 * t803;
-    let t805 = p.o4x * p.m7 * t4 * t54;
-    let t806 = t760 - 2.0 * t754 + 2.0 * t761 + 2.0 * t762 + t792
-        + 2.0 * t7 * (t626 + t793 + t798 + 2.0 * t804) + 2.0 * t6 * t8 * (t547 + t805);
-    let t807 = t7 * t803;
-    let t808 = p.o5x * p.m7 * t8 * t54;
-    let t809 = t6 * t763 + 2.0 * t807 + t808;
-    let t810 = t4 * t809;
-    let t811 = t9 * t780;
-    let t812 = t173 - t212 + t783 + t811;
-    let t813 = t5 * t812;
-    let t814 = p.o5x * p.m7 * t4 * t133;
-    let t815 = t9 * t800;
-    let t816 = t8 * t767;
-    let t817 = t568 + t815 + t816;
-    let t818 = t5 * t817;
-    let t819 = p.o4x * p.m7 * t133 + t814 + t818;
-    let t820 = t4 * t768;
-    let t821 = t7 * (2.0 * t626 + t798 + 2.0 * t804);
-    let t822 = p.o5y * p.m7 * t72;
-    let t823 = t762 - 2.0 * t754 - 2.0 * t777 + t821
-        + 2.0 * t9 * (t756 + 2.0 * t758 + t822) + t10 * t283;
-    let t824 = t5 * t823;
-    let t825 = t9 * t757;
-    let t826 = t8 * t771 + 2.0 * t825;
-    let t827 = t6 * t826;
-    let t828 = t7 * t800;
-    let t829 = p.o5y * p.m7 * t8 * t54;
-    let t830 = t6 * (t211 - t175 + t829);
-    let t831 = t7 * (t568 + t816);
-    let t832 = t9 * (t547 + t827 + t828) + t830 + t831;
-    let t833 = t4 * t832;
-    let t834 = p.o3y * p.m7 * t6 * t8 * t72;
-    let t835 = p.o3y * p.m7 * t7 * t133;
-    let t836 = p.o4x * p.m7 * t9 * t54;
-    let t837 = p.o4x * p.m7 * t4 * t133;
-    let t838 = p.o4x * p.m7 * t6 * t8 * t72;
-    let t839 = p.o4x * p.m7 * t6 * t8 * t54;
-    let t840 = p.o4x * p.m7 * t7 * t554;
-    let t841 = p.o3y * p.m7 * t9 * t54;
-    let t842 = t4 * t823 + 2.0 * t5 * t789 + t839 + t840 + t841;
-    let t843 = t9 * (t547 + t805 + t827 + t828);
-    let t844 = t4 * (t834 + t835);
-    let t845 = t6 * t797 + 2.0 * t7 * t768 + p.o5x * p.m7 * t8 * t72;
-    let t846 = p.o3y * p.m7 * t133 + p.o5x * p.m7 * t5 * t554 + t4 * t817;
-    let t847 = t7 * (t630 + t5 * t845 + t4 * t812) + t6 * t846 + t5 * t803;
-    let t848 = t1
-        * (t1
-            * (t753 + 2.0 * t754 + t776 + 2.0 * t777
-                + t3
-                    * (t3 * t806
-                        + 2.0 * t2 * (t7 * (t579 + t810 + t813) + t6 * t819 + t820))
-                + 2.0 * t5 * (t824 + 2.0 * t833 + t834 + t835 + t836)
-                + t7 * (2.0 * t551 + t764 + 2.0 * t769 + 2.0 * t837)
-                + 2.0 * t9 * (t772 + 2.0 * t774 + t775 + p.o3y * p.m7 * t4 * t72)
-                + 2.0 * p.o4x * p.m7 * t4 * t6 * t8 * t72)
-            + 2.0 * t0 * (t2 * (t830 + t831 + t5 * t842 + t843 + t844) + t3 * t847));
-    let t849 = t4 * (t839 + t840);
-    let t850 = p.o5x * p.m7 * t6 * t8 * t54;
-    let t851 = p.o5x * p.m7 * t7 * t554;
-    let t852 = p.o7x * p.m7 * (-2.0 * t52 - 2.0 * t53);
-    let t853 = t2 * t408;
-    let t854 = t1 * t3 * (2.0 * t588 - t254);
-    let t855 = t7 * (-t0 * t3 * t9 * t412 - t0 * t3 * t421);
-    let t856 = t0 * t3 * t6 * t358;
-    let t857 = t0 * t3 * t361;
-    let t858 = t455 - t351;
-    let t859 = t6 * (t458 - t108);
-    let t860 = t127 - t360 + t7 * t858 + t859;
-    let t861 = p.o4x * t5 * t70;
-    let t862 = t4 * t399 + t5 * (2.0 * t303 - t199)
-        + t9 * (-p.o3y * t5 * t6 * t77 - t861) - t5 * t406;
-    let t863 = t3 * (t1 * (t2 * t647 + 2.0 * t3 * t860) + t0 * t862);
-    let t864 = t7
-        * (t9 * (t0 * t2 * (t4 * t410 - t414) + t1 * (t411 - t5 * t413))
-            + t0 * t2 * (t4 * t418 - t424) + t1 * (t419 - t5 * t423));
-    let t865 = t6 * (t0 * t2 * t656 + t1 * t649);
-    let t866 = t0 * t2 * (t389 - t130);
-    let t867 = t1 * (t112 - t461);
-    let t868 = t6 * t384 + t4 * t7 * t691 - t7 * t388;
-    let t869 = p.o3y * t6 * t85;
-    let t870 = t669 - t668
-        + t5 * (t4 * t665 + 2.0 * t5 * t684 - t7 * t383 + p.o4x * t6 * t60)
-        + t9 * (t666 - t7 * t400) + t4 * (t869 - t689 - p.o3y * t7 * t8 * t96);
-    let t871 = t3 * (t1 * (t2 * t675 + 2.0 * t3 * t868) + t0 * t870);
-    let t872 = t6 * t426;
-    let t873 = t6 * t8 * t171;
-    let t874 = t7
-        * (t9
-            * (t0 * t2 * t5 * (2.0 * t6 * t176 - t7 * t227)
-                + t1 * t4 * (2.0 * t6 * t213 - t7 * t154))
-            + t0 * t2 * t5 * (2.0 * t873 - t7 * t231 + 2.0 * t6 * t57)
-            + t1 * t4 * (2.0 * t6 * t8 * t237 - t7 * t164 + 2.0 * t6 * t84));
-    let t875 = t7 * t427;
-    let t876 = t4 * t746;
-    let t877 = t8 * t291 - p.o5y * t9 * t96 + t9 * t735;
-    let t878 = t5 * t877;
-    let t879 = t172 - t239;
-    let t880 = t5 * t6 * t879;
-    let t881 = t4 * t719;
-    let t882 = t7 * (t311 - t221 + t876 + t878) + t880 + t881;
-    let t883 = t6 * (t311 - t221);
-    let t884 = t711 - t258 - t712 - t713
-        + t5 * (t304 - t354 + t4 * t709 + 2.0 * t5 * t739 + t883) + t8 * t403
-        - t4 * t9 * t404;
-    let t885 = t3 * (t1 * (t2 * t722 + 2.0 * t3 * t882) + t0 * t884);
-    let t886 = t7
-        * (t8 * t416
-            + t9
-                * (t0 * t2 * (t5 * t6 * t705 + t4 * t710)
-                    + t1 * (t4 * t6 * t698 + t5 * t710))
-            + t0 * t2 * (-t331 - t5 * t9 * t417 - p.o5y * t4 * t9 * t70)
-            + t1 * (-t310 - t4 * t9 * t422 - p.o5y * t5 * t9 * t70));
-    let t887 = t6 * (t0 * t2 * t4 * t730 + t1 * t5 * t730);
-    let t888 = t0 * t2 * t5 * t719;
-    let t889 = t1 * t4 * t701;
-    let t890 = t4 * t845;
-    let t891 = t211 - t175 + t829 + t9 * t826;
-    let t892 = t5 * t891;
-    let t893 = p.o5x * p.m7 * t4 * t554;
-    let t894 = t9 * t766;
-    let t895 = t539 + t787 + t894;
-    let t896 = t5 * t895;
-    let t897 = t4 * t803;
-    let t898 = t7 * (t890 + t892 + p.o4x * p.m7 * t8 * t72)
-        + t6 * (p.o4x * p.m7 * t554 + t893 + t896) + t897;
-    let t899 = p.o4x * p.m7 * t7 * t133;
-    let t900 = p.o3y * p.m7 * t9 * t72;
-    let t901 = p.o4x * p.m7 * t4 * t72;
-    let t902 = p.o3y * p.m7 * t6 * t8 * t54;
-    let t903 = p.o3y * p.m7 * t7 * t554;
-    let t904 = t785 + t788 + t5 * (t838 + t4 * t778 + 2.0 * t5 * t832 + t899 + t900)
-        + t9 * (t623 + t781 + t782 + t901) + t4 * (t902 + t903);
-    let t905 = t3 * (t1 * (t2 * t806 + 2.0 * t3 * t898) + t0 * t904);
-    let t906 = t7
-        * (t9
-            * (t0 * t2 * (t5 * (t6 * t794 + 2.0 * t7 * t767) + t4 * t780)
-                + t1 * (t4 * (t6 * t759 + 2.0 * t7 * t786) + t5 * t780))
-            + t0 * t2
-                * (t630
-                    + t5
-                        * (t6 * (2.0 * t753 + 2.0 * t754 + 2.0 * t796)
-                            + t8 * (t623 + 2.0 * t782)) + t4 * t784)
-            + t1
-                * (t579
-                    + t4
-                        * (t6 * (2.0 * t761 - 2.0 * t754 + 2.0 * t762)
-                            + t8 * (t547 + 2.0 * t828)) + t5 * t784));
-    let t907 = t6 * (t0 * t2 * t846 + t1 * t819);
-    let t908 = t0 * t2 * t5 * t803;
-    let t909 = t1 * t4 * t768;
-    let t910 = t5 * (t0 * t431 - t1 * t225);
-    let t911 = t0 * t436;
-    let t912 = t1 * t437;
-    let t913 = t4 * t432;
-    let t914 = t5 * (t1 * t2 * t653 + t0 * t643);
-    let t915 = t1 * (t2 * (t654 - t655) - t3 * t5 * t433);
-    let t916 = t0 * (-2.0 * t645 - 2.0 * t659);
-    let t917 = t5 * (t1 * (t2 * t687 + t3 * (t6 * t350 - t372 + t7 * t691)) + t0 * t671);
-    let t918 = t1
-        * (t2 * (t683 - t682 + t688 + t690)
-            + t3 * (t443 - t309 + t4 * (t6 * t262 - t7 * t272)));
-    let t919 = t0 * (2.0 * t122 - 2.0 * t673 + 2.0 * t695 - 2.0 * t696);
-    let t920 = t5 * (t1 * (t2 * t743 + t3 * (t214 - t269 + t7 * t746)) + t0 * t715);
-    let t921 = t6 * t730;
-    let t922 = t397 - t331;
-    let t923 = t1
-        * (t2 * (t736 - t349 - t737 - t738 + t744 - t745)
-            + t3 * (t4 * (t7 * t728 + t921) + t7 * t922));
-    let t924 = t0 * (t699 + t717 - 2.0 * t750 - 2.0 * t751);
-    let t925 = t5
-        * (t1 * (t2 * t842 + t3 * (t627 + t801 + t802 + t7 * t845)) + t0 * t791);
-    let t926 = t1
-        * (t2 * (t830 + t831 + t843 + t844)
-            + t3 * (t629 + t631 + t4 * (t7 * t812 + t6 * t817)));
-    let t927 = t0 * (t760 + 2.0 * t849 + 2.0 * t850 + 2.0 * t851 + t852);
-    let t928 = t0 * t453;
-    let t929 = t1 * t462;
-    let t930 = t1 * (t602 + t7 * (t600 - t3 * t438) - t3 * t452);
-    let t931 = p.o3y * t4 * t85 - t479;
-    let t932 = t4 * t444 - t5 * t442;
-    let t933 = t276 - t125 + t7 * (t261 - t380) + t6 * (t91 - t387);
-    let t934 = -2.0 * t663 - t4 * t7 * t383 - t5 * t7 * t355 - 2.0 * t7 * t446;
-    let t935 = t1
-        * (t6 * t441 + t7 * (t2 * t4 * t691 + t3 * t661) + t3 * t934 - t2 * t7 * t451);
-    let t936 = t6 * t456;
-    let t937 = t5 * t7 * t676;
-    let t938 = t7 * t459;
-    let t939 = t0 * (t936 + t937 - t938);
-    let t940 = p.o5y * t8 * t194;
-    let t941 = p.o5y * t9 * t77;
-    let t942 = t4 * (t353 - t305 + t883) + t5 * (t264 - t382 + t6 * t922)
-        + 2.0 * p.m7 * p.c7y * t11 * (t33 - t32) + 2.0 * t6 * (t300 - p.o5x * t9 * t194)
-        + 2.0 * t940 - 2.0 * t941;
-    let t943 = t1
-        * (t7 * (t2 * (t876 + t878) + t3 * t703) + t3 * t942 + t2 * (t880 + t881));
-    let t944 = t7 * (t5 * t725 + t4 * t877);
-    let t945 = t4 * t6 * t879;
-    let t946 = t5 * t701;
-    let t947 = t0 * (t944 + t945 + t946);
-    let t948 = 2.0 * t551 + t764 + 2.0 * t769 + t837 + p.o3y * p.m7 * t5 * t554;
-    let t949 = p.o5y * p.m7 * p.c7x * t9 * t11;
-    let t950 = t753 + 2.0 * t754 + 2.0 * t777 + t4 * (t838 + t841) + t5 * (t836 + t902)
-        + t10 * t445 + 2.0 * t949;
-    let t951 = t1
-        * (t7 * (t2 * (t890 + t892) + t3 * t948) + t3 * t950
-            + t2 * (t897 + t6 * (t893 + t896)));
-    let t952 = t7 * (t5 * t809 + t4 * t891);
-    let t953 = t6 * (p.o5x * p.m7 * t5 * t133 + t4 * t895);
-    let t954 = t5 * t768;
-    let t955 = t0 * (t952 + t953 + t954);
-    let t956 = t0 * t483;
-    let t957 = t1 * t492;
-    let t958 = t1 * (t612 - t3 * t471);
-    let t959 = t247 - t513;
-    let t960 = t7 * (p.m5 * p.c5x * t20 + t9 * (t243 - t516) + t8 * t959)
-        + t6 * (t100 - t590);
-    let t961 = t1 * (t2 * (t491 + t9 * (t486 - t5 * t463) - t5 * t467) + t3 * t960);
-    let t962 = t9 * (t605 - t465);
-    let t963 = t0 * (t608 - t469 + t962);
-    let t964 = t122 - t696;
-    let t965 = t6 * t477 - t7 * t480;
-    let t966 = t669 - t668;
-    let t967 = t686 - t694 + t9 * (t5 * t667 - p.o4x * t7 * t77 - p.o5x * t4 * t7 * t77)
-        + t5 * t966 + t4 * t964;
-    let t968 = t921 + t7 * (t727 - t509 + t8 * t472);
-    let t969 = t1
-        * (t2
-            * (t8 * t466 + t9 * (t4 * t6 * t735 + t5 * t698) + t4 * (-t737 - t738)
-                - p.o5x * t5 * t6 * t9 * t96 - p.o3y * t6 * t9 * t70) + t3 * t968);
-    let t970 = t8 * t487;
-    let t971 = t9 * (t5 * t6 * t710 + t4 * t698);
-    let t972 = -t712 - t713;
-    let t973 = t5 * t972;
-    let t974 = p.o5x * t4 * t6 * t9 * t96;
-    let t975 = t0 * (t970 - t749 + t971 + t973 - t974);
-    let t976 = t850 + t851 + t852;
-    let t977 = t822 + p.o3y * p.m7 * t4 * t54 + p.o4x * p.m7 * t5 * t54;
-    let t978 = t7 * (t173 - t212 + t811 + t8 * t977)
-        + t6
-            * (t568 + t815 + t816 + p.o3y * p.m7 * t4 * t133 + p.o4x * p.m7 * t5 * t133);
-    let t979 = t1
-        * (t2
-            * (t834 + t835 + t9 * (t4 * (t827 + t828) + t5 * t759) + t4 * (t830 + t831)
-                + t5 * t976) + t3 * t978);
-    let t980 = t781 + t782;
-    let t981 = t9 * (t5 * t980 + t4 * t759);
-    let t982 = t785 + t788;
-    let t983 = t5 * t982;
-    let t984 = t4 * t976;
-    let t985 = t0 * (t839 + t840 + t981 + t983 + t984);
-    let t986 = t0 * t520;
-    let t987 = t1 * t533;
-    let t988 = t1 * (t613 - t3 * t508);
-    let t989 = t6 * (t9 * t959 + t8 * (t515 - p.o3y * t5 * t67)) + t8 * (t473 - t861)
-        + t9 * (t117 - t510);
-    let t990 = t1 * (t2 * (t530 - t5 * t499) + t3 * t989);
-    let t991 = t0 * (t614 - t506);
-    let t992 = p.o5x * p.m7 * p.c7y * t6 * t11;
-    let t993 = t9 * (t195 + t992) + p.o5x * t6 * t8 * t77;
-    let t994 = t873 - t7 * t512 + t6 * t9 * t176;
-    let t995 = t1 * (t2 * (t4 * (t6 * t496 - t635) + t5 * t993 + t6 * t507) + t3 * t994);
-    let t996 = t634 - t7 * t527;
-    let t997 = t5 * t996;
-    let t998 = t4 * t993;
-    let t999 = t6 * t531;
-    let t1000 = t0 * (t997 + t998 + t999);
-    let t1001 = p.o5y * p.m7 * p.c7y * t8 * t11;
-    let t1002 = t8 * t503 - t9 * t504;
-    let t1003 = t6 * (t476 - t9 * t511) - t9 * t514 + t8 * t517;
-    let t1004 = p.o5y * t8 * t284;
-    let t1005 = p.o5y * t9 * t67;
-    let t1006 = t1004 - t1001 - t1005;
-    let t1007 = t702 + t7 * t1006;
-    let t1008 = t5 * t1007 + t4 * t1002 + t7 * (t381 - t265);
-    let t1009 = p.o5x * p.m7 * p.c7x * t7 * t11;
-    let t1010 = t787 + t9 * (t43 + t765 + t10 * t502 + t1009);
-    let t1011 = p.o3y * p.m7 * t7 * t9 * t54;
-    let t1012 = t6 * (t752 + t753 + 2.0 * t754 + t9 * t977)
-        + t8 * (t623 + t782 + t901 + p.o3y * p.m7 * t5 * t54) + t7 * t9 * t767;
-    let t1013 = t1
-        * (t2
-            * (t4 * (t804 + t7 * (t753 + 2.0 * t754 + t949 + t10 * t493)) + t5 * t1010
-                + t1011) + t3 * t1012);
-    let t1014 = t762 - 2.0 * t754 - t949 + t10 * t521;
-    let t1015 = t769 + t7 * t1014;
-    let t1016 = t5 * t1015;
-    let t1017 = t4 * t1010;
-    let t1018 = p.o4x * p.m7 * t7 * t9 * t72;
-    let t1019 = t0 * (t1016 + t1017 + t1018);
-    let t1020 = t0 * t564;
-    let t1021 = t1 * t581;
-    let t1022 = t1 * (t633 - t3 * t555);
-    let t1023 = t7 * (p.m7 * p.c7x * t10 * (t18 - t19) + p.m7 * p.c7y * t11 * t20)
-        + t6 * t8 * (p.m7 * p.c7y * t10 * t20 + p.m7 * p.c7x * t11 * t20)
-        + t9 * (p.m7 * p.c7y * t10 * t23 + p.m7 * p.c7x * t11 * t23);
-    let t1024 = t1 * (t2 * (t577 - t5 * t546) + t3 * t1023);
-    let t1025 = t0 * (t622 - t553);
-    let t1026 = p.o5x * p.m7 * t7 * t133;
-    let t1027 = t850 - t1026;
-    let t1028 = t6 * t558 - t7 * t560;
-    let t1029 = t1
-        * (t2 * (t834 - t903 + t4 * (t6 * t545 - t636) + t5 * t1027) + t3 * t1028);
-    let t1030 = t637 - t7 * t569;
-    let t1031 = t5 * t1030;
-    let t1032 = t4 * t1027;
-    let t1033 = t0 * (t839 - t899 + t1031 + t1032);
-    let t1034 = t638 - t625;
-    let t1035 = p.o5y * p.m7 * p.c7y * t9 * t10;
-    let t1036 = t567 - t9 * t548;
-    let t1037 = p.o3y * p.m7 * t7 * t9 * t72;
-    let t1038 = t7
-        * (t10 * (p.o7x * p.m7 * p.c7x * t8 - t9 * t174)
-            + t11 * (-t9 * t186 - p.o7x * p.m7 * p.c7y * t8) + t8 * t45) - t6 * t9 * t559
-        + t8 * t561;
-    let t1039 = t1
-        * (t2 * (t4 * (t6 * t1034 + t7 * (t949 + t1035)) + t5 * t1036 - t1037)
-            + t3 * t1038);
-    let t1040 = -t949 - t1035;
-    let t1041 = t6 * (t8 * t566 - t550) + t7 * t1040;
-    let t1042 = t5 * t1041;
-    let t1043 = t4 * t1036;
-    let t1044 = p.o4x * p.m7 * t7 * t9 * t54;
-    let t1045 = t0 * (t1042 + t1043 - t1044);
-    let t1046 = t758 + t822 + p.o7x * p.m7 * t9 * t72;
-    let t1047 = t779 + t8 * (t1026 + p.o7x * p.m7 * t72) + p.o5x * p.m7 * t6 * t72;
-    let t1048 = t7 * (t10 * t557 - t11 * t556)
-        + t6
-            * (t147 - t187
-                + t8 * (p.m7 * p.c7x * t10 * t123 - p.m7 * p.c7y * t11 * t123))
-        + t9 * (p.m7 * p.c7x * t10 * t129 - p.m7 * p.c7y * t11 * t129);
-    let t1049 = t10 * t572 - t11 * t571;
-    let t1050 = t6 * (t774 + t775 + p.o7x * p.m7 * t9 * t54) + t7 * t1049;
-    let t1051 = p.o4x * p.m7 * t6 * t72 + t5 * t1050 + t4 * t1047
-        + p.o4x * p.m7 * t7 * t8 * t133;
-    let t1052 = t2 * t589;
-    let t1053 = t3 * (t2 * t587 - 2.0 * t391);
-    let t1054 = t3
-        * (t3
-            * (t651 - 2.0 * t652 + t4 * t582 - 2.0 * p.o4x * t5 * t6 * t9 * t67
-                + 2.0 * t6 * (t646 - p.o4x * t5 * t8 * t70) - 2.0 * p.o4x * t5 * t315)
-            + 2.0 * t2 * t860);
-    let t1055 = t7 * (2.0 * t478 - 2.0 * p.o4x * t5 * t85);
-    let t1056 = t5 * t592;
-    let t1057 = t4 * t593;
-    let t1058 = t3
-        * (t3
-            * (2.0 * t662 + t5 * (t679 + 2.0 * t685) + 2.0 * t6 * t583
-                - 2.0 * t7 * t9 * t584 - 2.0 * t7 * t586) + 2.0 * t2 * t868);
-    let t1059 = t6 * t591;
-    let t1060 = t4 * t7 * t267;
-    let t1061 = t5 * t7 * t307;
-    let t1062 = t7 * t596;
-    let t1063 = t3
-        * (t3
-            * (2.0 * t704 + t706 + t5 * (2.0 * t264 - 2.0 * t382 + t734 + 2.0 * t740)
-                + t8 * t585 - 2.0 * t6 * t9 * t402) + 2.0 * t2 * t882);
-    let t1064 = t4 * (t304 - t354 + t742);
-    let t1065 = t5 * (t381 - t265 + t741);
-    let t1066 = p.m7 * p.c7y * t11 * (t32 - t33);
-    let t1067 = t6 * (t217 - p.o5x * t9 * t284);
-    let t1068 = t3
-        * (t3
-            * (2.0 * t753 + 2.0 * t754 + t795 + 2.0 * t796
-                + t5 * (t824 + 2.0 * t833 + 2.0 * t836)
-                + 2.0 * t7 * (t551 + t764 + 2.0 * t769 + t837)
-                + 2.0 * t6 * t8 * (t623 + t901)) + 2.0 * t2 * t898);
-    let t1069 = t7
-        * (2.0 * t626 + 2.0 * t793 + t798 + 2.0 * t804 + 2.0 * p.o3y * p.m7 * t5 * t133);
-    let t1070 = t4 * (t839 + t900);
-    let t1071 = t5 * (t790 + t834);
-    let t1072 = t10 * t594;
-    let t1073 = t3 * t862;
-    let t1074 = t2 * t657;
-    let t1075 = t3 * t870;
-    let t1076 = t2 * t692;
-    let t1077 = t3 * t884;
-    let t1078 = t2 * t747;
-    let t1079 = t3 * t904;
-    let t1080 = t2 * t847;
-    let t1081 = t7 * (t2 * t599 - t440);
-    let t1082 = t2 * t604;
-    let t1083 = t6 * t601;
-    let t1084 = t7 * (t3 * t4 * t676 + t2 * t661);
-    let t1085 = t2 * t934;
-    let t1086 = t3 * t7 * t603;
-    let t1087 = t7 * (t3 * (t726 + t729) + t2 * t703);
-    let t1088 = t2 * t942;
-    let t1089 = t3 * (t731 + t732);
-    let t1090 = t7 * (t3 * (t810 + t813) + t2 * t948);
-    let t1091 = t2 * t950;
-    let t1092 = t3 * (t820 + t6 * (t814 + t818));
-    let t1093 = t2 * t611;
-    let t1094 = t3 * (t9 * (t4 * t606 - t485) - t490 + t4 * t610);
-    let t1095 = t2 * t960;
-    let t1096 = t3
-        * (t8 * t607 + t9 * (t4 * t6 * t710 + t5 * t705) + t4 * t972
-            - p.o5x * t5 * t6 * t9 * t70 - p.o3y * t6 * t9 * t96);
-    let t1097 = t2 * t968;
-    let t1098 = p.o5x * p.m7 * t6 * t8 * t72;
-    let t1099 = t3
-        * (t902 + t903 + t9 * (t4 * t980 + t5 * t794) + t4 * t982
-            + t5 * (t1026 + t1098 + p.o7x * p.m7 * (2.0 * t52 + 2.0 * t53)));
-    let t1100 = t2 * t978;
-    let t1101 = t2 * t621;
-    let t1102 = t2 * t989;
-    let t1103 = t3 * (t4 * t619 - t529);
-    let t1104 = t2 * t994;
-    let t1105 = t3
-        * (t4 * t996 + t5 * (t9 * (t285 - t992) + p.o5x * t6 * t8 * t67) + t6 * t620);
-    let t1106 = t2 * t1012;
-    let t1107 = t3
-        * (t1037 + t4 * t1015 + t5 * (t816 + t9 * (t799 - t43 - t1009 + t10 * t615)));
-    let t1108 = t2 * t632;
-    let t1109 = t3 * (t4 * t628 - t576);
-    let t1110 = t2 * t1023;
-    let t1111 = t3 * (t902 - t835 + t4 * t1030 + t5 * (t1098 - t851));
-    let t1112 = t2 * t1028;
-    let t1113 = t3 * (t4 * t1041 - t1011 + t5 * (t538 - t9 * t624));
-    let t1114 = t2 * t1038;
-    let t1115 = t7 * t877;
-    let t1116 = t6 * t879;
-    let t1117 = t7 * t891;
-    let t1118 = t6 * t895;
-    let t1119 = t6 * t1014;
-    let t1120 = t7 * t1034;
-    let t1121 = t6 * t1040;
-    let t1122 = 0.5 * t639 + 0.5 * t640;
-    let t1123 = 0.5 * t642 + 0.5 * t644 - t645 + 0.5 * t658 - t659;
-    let t1124 = t122 + 0.5 * t672 - t673 + 0.5 * t693 + t695 - t696;
-    let t1125 = 0.5 * t699 + 0.5 * t716 + 0.5 * t717 + 0.5 * t748 - t750 - t751;
-    let t1126 = 0.5 * t760 + 0.5 * t792 + 0.5 * t848 + t849 + t850 + t851 + 0.5 * t852;
-    let t1127 = dq2 * t1122 + 0.5 * dq3 * t1 * t641 + dq4 * t1123 + dq5 * t1124
-        + dq6 * t1125 + dq7 * t1126;
-    let t1128 = 0.5 * t853 + 0.5 * t854 + 0.5 * t855 - 0.5 * t856 - 0.5 * t857
-        + 0.5 * t910 + 0.5 * t911 - 0.5 * t912;
-    let t1129 = 0.5 * t863 + 0.5 * t864 + 0.5 * t865 + 0.5 * t866 + 0.5 * t867
-        + 0.5 * t928 - 0.5 * t929;
-    let t1130 = 0.5 * t871 + 0.5 * t872 + 0.5 * t874 - 0.5 * t875 + 0.5 * t956
-        - 0.5 * t957;
-    let t1131 = 0.5 * t885 + 0.5 * t886 + 0.5 * t887 + 0.5 * t888 + 0.5 * t889
-        + 0.5 * t986 - 0.5 * t987;
-    let t1132 = 0.5 * t905 + 0.5 * t906 + 0.5 * t907 + 0.5 * t908 + 0.5 * t909
-        + 0.5 * t1020 - 0.5 * t1021;
-    let t1133 = dq1 * t1122
-        + dq2
-            * (t3 * (t0 * t392 - t1 * t407)
-                + t7 * (t9 * (t0 * t415 - t1 * t2 * t412) - t1 * t2 * t421 + t0 * t425)
-                + t6 * (t0 * t274 - t1 * t2 * t358) - t1 * t428 + t0 * t429)
-        + dq3 * t1128 + dq4 * t1129 + dq5 * t1130 + dq6 * t1131 + dq7 * t1132;
-    let t1134 = dq1 * t1 * t641;
-    let t1135 = 0.5 * t913 + 0.5 * t914 + 0.5 * t915 + 0.5 * t916 + 0.5 * t930;
-    let t1136 = 0.5 * t917 + 0.5 * t918 + 0.5 * t919 + 0.5 * t958;
-    let t1137 = 0.5 * t920 + 0.5 * t923 + 0.5 * t924 + 0.5 * t988;
-    let t1138 = 0.5 * t925 + 0.5 * t926 + 0.5 * t927 + 0.5 * t1022;
-    let t1139 = 0.5 * t1134 + dq2 * t1128
-        + dq3 * (t1 * t5 * (t2 * t430 - t3 * t334) + t1 * (t2 * t435 - t3 * t344))
-        + dq4 * t1135 + dq5 * t1136 + dq6 * t1137 + dq7 * t1138;
-    let t1140 = 0.5 * t935 + 0.5 * t939 + 0.5 * t961 + 0.5 * t963;
-    let t1141 = 0.5 * t943 + 0.5 * t947 + 0.5 * t990 + 0.5 * t991;
-    let t1142 = 0.5 * t951 + 0.5 * t955 + 0.5 * t1024 + 0.5 * t1025;
-    let t1143 = dq1 * t1123 + dq2 * t1129 + dq3 * t1135
-        + dq4
-            * (t1
-                * (t7 * (t2 * t858 + t3 * t931) + t3 * t932 + t2 * (t127 - t360 + t859))
-                + t0 * t933) + dq5 * t1140 + dq6 * t1141 + dq7 * t1142;
-    let t1144 = 0.5 * t969 + 0.5 * t975 + 0.5 * t995 + 0.5 * t1000;
-    let t1145 = 0.5 * t979 + 0.5 * t985 + 0.5 * t1029 + 0.5 * t1033;
-    let t1146 = dq1 * t1124 + dq2 * t1130 + dq3 * t1136 + dq4 * t1140
-        + dq5
-            * (t1
-                * (t2
-                    * (t434 + t9 * (t4 * t681 - p.o3y * t7 * t67 - p.o5x * t5 * t7 * t77)
-                        + t4 * (t683 - t682) + t5 * t964 - t7 * t470) + t3 * t965)
-                + t0 * t967) + dq6 * t1144 + dq7 * t1145;
-    let t1147 = 0.5 * t1013 + 0.5 * t1019 + 0.5 * t1039 + 0.5 * t1045;
-    let t1148 = dq1 * t1125 + dq2 * t1131 + dq3 * t1137 + dq4 * t1141 + dq5 * t1144
-        + dq6
-            * (t1
-                * (t2
-                    * (t4 * (t720 + t7 * (t940 - t941 + t1001)) + t5 * t1002
-                        + t7 * (t353 - t305)) + t3 * t1003) + t0 * t1008) + dq7 * t1147;
-    let t1149 = dq1 * t1126 + dq2 * t1132 + dq3 * t1138 + dq4 * t1142 + dq5 * t1145
-        + dq6 * t1147
-        + dq7
-            * (t1
-                * (t2
-                    * (p.o3y * p.m7 * t6 * t54
-                        + t4 * (t6 * t1046 + t7 * (t10 * t544 - t11 * t543)) + t5 * t1047
-                        + p.o3y * p.m7 * t7 * t8 * t554) + t3 * t1048) + t0 * t1051);
-    let t1150 = 0.5 * t853 + 0.5 * t854 + 0.5 * t855 - 0.5 * t856 - 0.5 * t857
-        - 0.5 * t910 - 0.5 * t911 + 0.5 * t912;
-    let t1151 = 0.5 * t863 + 0.5 * t864 + 0.5 * t865 + 0.5 * t866 + 0.5 * t867
-        - 0.5 * t928 + 0.5 * t929;
-    let t1152 = 0.5 * t871 + 0.5 * t872 + 0.5 * t874 - 0.5 * t875 - 0.5 * t956
-        + 0.5 * t957;
-    let t1153 = 0.5 * t885 + 0.5 * t886 + 0.5 * t887 + 0.5 * t888 + 0.5 * t889
-        - 0.5 * t986 + 0.5 * t987;
-    let t1154 = 0.5 * t905 + 0.5 * t906 + 0.5 * t907 + 0.5 * t908 + 0.5 * t909
-        - 0.5 * t1020 + 0.5 * t1021;
-    let t1155 = dq1 * (-0.5 * t639 - 0.5 * t640) + dq3 * t1150 + dq4 * t1151
-        + dq5 * t1152 + dq6 * t1153 + dq7 * t1154;
-    let t1156 = 0.5 * t1052 + 0.5 * t1053;
-    let t1157 = 0.5 * t1054 + 0.5 * t1055 - t1056 + t1057;
-    let t1158 = t663 + 0.5 * t674 + 0.5 * t1058 + 0.5 * t1059 - t1060 - t1061 - t1062;
-    let t1159 = 0.5 * t721 + t1004 - t1005 + 0.5 * t1063 + t1064 + t1065 + t1066 + t1067;
-    let t1160 = 0.5 * t762 - t754 - t777 - t949 + 0.5 * t1068 + 0.5 * t1069 + t1070
-        + t1071 + 0.5 * t1072;
-    let t1161 = dq3 * t1156 + dq4 * t1157 + dq5 * t1158 + dq6 * t1159 + dq7 * t1160;
-    let t1162 = 0.5 * t1073 - 0.5 * t450 + 0.5 * t1074 + 0.5 * t1081 + 0.5 * t1082;
-    let t1163 = 0.5 * t1075 - 0.5 * t482 + 0.5 * t1076 + 0.5 * t1093;
-    let t1164 = 0.5 * t1077 - 0.5 * t519 + 0.5 * t1078 + 0.5 * t1101;
-    let t1165 = 0.5 * t1079 - 0.5 * t563 + 0.5 * t1080 + 0.5 * t1108;
-    let t1166 = dq1 * t1150 + dq2 * t1156 + dq3 * (t2 * t407 - t363) + dq4 * t1162
-        + dq5 * t1163 + dq6 * t1164 + dq7 * t1165;
-    let t1167 = 0.5 * t1083 + 0.5 * t1084 + 0.5 * t1085 - 0.5 * t1086 + 0.5 * t1094
-        + 0.5 * t1095;
-    let t1168 = 0.5 * t1087 + 0.5 * t1088 + 0.5 * t1089 + 0.5 * t1102 + 0.5 * t1103;
-    let t1169 = 0.5 * t1090 + 0.5 * t1091 + 0.5 * t1092 + 0.5 * t1109 + 0.5 * t1110;
-    let t1170 = dq1 * t1151 + dq2 * t1157 + dq3 * t1162
-        + dq4 * (t7 * (t3 * t648 + t2 * t931) + t2 * t932 + t3 * (t112 - t461 + t650))
-        + dq5 * t1167 + dq6 * t1168 + dq7 * t1169;
-    let t1171 = 0.5 * t1096 + 0.5 * t1097 + 0.5 * t1104 + 0.5 * t1105;
-    let t1172 = 0.5 * t1099 + 0.5 * t1100 + 0.5 * t1111 + 0.5 * t1112;
-    let t1173 = dq1 * t1152 + dq2 * t1158 + dq3 * t1163 + dq4 * t1167
-        + dq5
-            * (t3
-                * (t869 + t9 * (t4 * t667 - p.o3y * t7 * t77 - p.o5x * t5 * t7 * t67)
-                    + t4 * t966 + t5 * (p.o5x * t6 * t60 - t7 * t609) - t7 * t420)
-                + t2 * t965) + dq6 * t1171 + dq7 * t1172;
-    let t1174 = 0.5 * t1106 + 0.5 * t1107 + 0.5 * t1113 + 0.5 * t1114;
-    let t1175 = dq1 * t1153 + dq2 * t1159 + dq3 * t1164 + dq4 * t1168 + dq5 * t1171
-        + dq6
-            * (t2 * t1003
-                + t3 * (t4 * t1007 + t5 * (t8 * t616 - t9 * t618) + t7 * (t304 - t354)))
-        + dq7 * t1174;
-    let t1176 = dq1 * t1154 + dq2 * t1160 + dq3 * t1165 + dq4 * t1169 + dq5 * t1172
-        + dq6 * t1174
-        + dq7
-            * (t3
-                * (p.o3y * p.m7 * t6 * t72 + t4 * t1050
-                    + t5
-                        * (t825 + p.o5x * p.m7 * t6 * t54
-                            + t8 * (t851 + p.o7x * p.m7 * t54))
-                    + p.o3y * p.m7 * t7 * t8 * t133) + t2 * t1048);
-    let t1177 = 0.5 * t856 - 0.5 * t853 - 0.5 * t854 - 0.5 * t855 + 0.5 * t857
-        + 0.5 * t910 + 0.5 * t911 - 0.5 * t912;
-    let t1178 = 0.5 * t913 + 0.5 * t914 + 0.5 * t915 + 0.5 * t916 - 0.5 * t930;
-    let t1179 = 0.5 * t917 + 0.5 * t918 + 0.5 * t919 - 0.5 * t958;
-    let t1180 = 0.5 * t920 + 0.5 * t923 + 0.5 * t924 - 0.5 * t988;
-    let t1181 = 0.5 * t925 + 0.5 * t926 + 0.5 * t927 - 0.5 * t1022;
-    let t1182 = dq2 * t1177 - 0.5 * t1134 + dq4 * t1178 + dq5 * t1179 + dq6 * t1180
-        + dq7 * t1181;
-    let t1183 = 0.5 * t450 + 0.5 * t1073 + 0.5 * t1074 - 0.5 * t1081 - 0.5 * t1082;
-    let t1184 = 0.5 * t482 + 0.5 * t1075 + 0.5 * t1076 - 0.5 * t1093;
-    let t1185 = 0.5 * t519 + 0.5 * t1077 + 0.5 * t1078 - 0.5 * t1101;
-    let t1186 = 0.5 * t563 + 0.5 * t1079 + 0.5 * t1080 - 0.5 * t1108;
-    let t1187 = dq1 * t1177 + dq2 * (-0.5 * t1052 - 0.5 * t1053) + dq4 * t1183
-        + dq5 * t1184 + dq6 * t1185 + dq7 * t1186;
-    let t1188 = 0.5 * t642 + 0.5 * t644 - t645 - t659;
-    let t1189 = t122 + 0.5 * t672 - t673 + t695 - t696;
-    let t1190 = 0.5 * t699 + 0.5 * t716 + 0.5 * t717 - t750 - t751;
-    let t1191 = 0.5 * t760 + 0.5 * t792 + t849 + t850 + t851 + 0.5 * t852;
-    let t1192 = dq4 * t1188 + dq5 * t1189 + dq6 * t1190 + dq7 * t1191;
-    let t1193 = 0.5 * t608 - 0.5 * t469 + 0.5 * t936 + 0.5 * t937 - 0.5 * t938
-        + 0.5 * t962;
-    let t1194 = 0.5 * t614 - 0.5 * t506 + 0.5 * t944 + 0.5 * t945 + 0.5 * t946;
-    let t1195 = 0.5 * t622 - 0.5 * t553 + 0.5 * t952 + 0.5 * t953 + 0.5 * t954;
-    let t1196 = dq1 * t1178 + dq2 * t1183 + dq3 * t1188 + dq4 * t933 + dq5 * t1193
-        + dq6 * t1194 + dq7 * t1195;
-    let t1197 = 0.5 * t970 - 0.5 * t749 + 0.5 * t971 + 0.5 * t973 - 0.5 * t974
-        + 0.5 * t997 + 0.5 * t998 + 0.5 * t999;
-    let t1198 = t839 + 0.5 * t840 - 0.5 * t899 + 0.5 * t981 + 0.5 * t983 + 0.5 * t984
-        + 0.5 * t1031 + 0.5 * t1032;
-    let t1199 = dq1 * t1179 + dq2 * t1184 + dq3 * t1189 + dq4 * t1193 + dq5 * t967
-        + dq6 * t1197 + dq7 * t1198;
-    let t1200 = 0.5 * t1016 + 0.5 * t1017 + 0.5 * t1018 + 0.5 * t1042 + 0.5 * t1043
-        - 0.5 * t1044;
-    let t1201 = dq1 * t1180 + dq2 * t1185 + dq3 * t1190 + dq4 * t1194 + dq5 * t1197
-        + dq6 * t1008 + dq7 * t1200;
-    let t1202 = dq1 * t1181 + dq2 * t1186 + dq3 * t1191 + dq4 * t1195 + dq5 * t1198
-        + dq6 * t1200 + dq7 * t1051;
-    let t1203 = 0.5 * t928 - 0.5 * t863 - 0.5 * t864 - 0.5 * t865 - 0.5 * t866
-        - 0.5 * t867 - 0.5 * t929;
-    let t1204 = 0.5 * t930 - 0.5 * t913 - 0.5 * t914 - 0.5 * t915 - 0.5 * t916;
-    let t1205 = 0.5 * t935 + 0.5 * t939 - 0.5 * t961 - 0.5 * t963;
-    let t1206 = 0.5 * t943 + 0.5 * t947 - 0.5 * t990 - 0.5 * t991;
-    let t1207 = 0.5 * t951 + 0.5 * t955 - 0.5 * t1024 - 0.5 * t1025;
-    let t1208 = dq1 * (t645 - 0.5 * t642 - 0.5 * t644 - 0.5 * t658 + t659) + dq2 * t1203
-        + dq3 * t1204 + dq5 * t1205 + dq6 * t1206 + dq7 * t1207;
-    let t1209 = 0.5 * t1081 - 0.5 * t450 - 0.5 * t1073 - 0.5 * t1074 + 0.5 * t1082;
-    let t1210 = 0.5 * t1083 + 0.5 * t1084 + 0.5 * t1085 - 0.5 * t1086 - 0.5 * t1094
-        - 0.5 * t1095;
-    let t1211 = 0.5 * t1087 + 0.5 * t1088 + 0.5 * t1089 - 0.5 * t1102 - 0.5 * t1103;
-    let t1212 = 0.5 * t1090 + 0.5 * t1091 + 0.5 * t1092 - 0.5 * t1109 - 0.5 * t1110;
-    let t1213 = dq1 * t1203 + dq2 * (t1056 - 0.5 * t1054 - 0.5 * t1055 - t1057)
-        + dq3 * t1209 + dq5 * t1210 + dq6 * t1211 + dq7 * t1212;
-    let t1214 = 0.5 * t469 - 0.5 * t608 + 0.5 * t936 + 0.5 * t937 - 0.5 * t938
-        - 0.5 * t962;
-    let t1215 = 0.5 * t506 - 0.5 * t614 + 0.5 * t944 + 0.5 * t945 + 0.5 * t946;
-    let t1216 = 0.5 * t553 - 0.5 * t622 + 0.5 * t952 + 0.5 * t953 + 0.5 * t954;
-    let t1217 = dq1 * t1204 + dq2 * t1209 + dq3 * (t645 - 0.5 * t642 - 0.5 * t644 + t659)
-        + dq5 * t1214 + dq6 * t1215 + dq7 * t1216;
-    let t1218 = t663 + 0.5 * t674 + 0.5 * t677 - t1062;
-    let t1219 = 0.5 * t721 + t1004 - t1005 + t1066 + t1067;
-    let t1220 = 0.5 * t762 - t754 - t777 + 0.5 * t821 - t949 + 0.5 * t1072;
-    let t1221 = dq5 * t1218 + dq6 * t1219 + dq7 * t1220;
-    let t1222 = 0.5 * t498 - 0.5 * t526 + 0.5 * t1115 + 0.5 * t1116;
-    let t1223 = 0.5 * t541 - 0.5 * t574 + 0.5 * t1117 + 0.5 * t1118;
-    let t1224 = dq1 * t1205 + dq2 * t1210 + dq3 * t1214 + dq4 * t1218
-        + dq5 * (t6 * t379 - t7 * t386) + dq6 * t1222 + dq7 * t1223;
-    let t1225 = 0.5 * t807 + t808 + 0.5 * t1119 + 0.5 * t1120 + 0.5 * t1121;
-    let t1226 = dq1 * t1206 + dq2 * t1211 + dq3 * t1215 + dq4 * t1219 + dq5 * t1222
-        + dq6 * (t217 + t723 - t724 + t6 * t1006) + dq7 * t1225;
-    let t1227 = dq1 * t1207 + dq2 * t1212 + dq3 * t1216 + dq4 * t1220 + dq5 * t1223
-        + dq6 * t1225 + dq7 * (t7 * t1046 + t6 * t1049 + p.o5x * p.m7 * t9 * t133);
-    let t1228 = 0.5 * t875 - 0.5 * t871 - 0.5 * t872 - 0.5 * t874 + 0.5 * t956
-        - 0.5 * t957;
-    let t1229 = 0.5 * t958 - 0.5 * t917 - 0.5 * t918 - 0.5 * t919;
-    let t1230 = 0.5 * t961 - 0.5 * t935 - 0.5 * t939 + 0.5 * t963;
-    let t1231 = 0.5 * t969 + 0.5 * t975 - 0.5 * t995 - 0.5 * t1000;
-    let t1232 = 0.5 * t979 + 0.5 * t985 - 0.5 * t1029 - 0.5 * t1033;
-    let t1233 = dq1 * (t673 - t122 - 0.5 * t672 - 0.5 * t693 - t695 + t696) + dq2 * t1228
-        + dq3 * t1229 + dq4 * t1230 + dq6 * t1231 + dq7 * t1232;
-    let t1234 = 0.5 * t1093 - 0.5 * t482 - 0.5 * t1075 - 0.5 * t1076;
-    let t1235 = 0.5 * t1086 - 0.5 * t1083 - 0.5 * t1084 - 0.5 * t1085 + 0.5 * t1094
-        + 0.5 * t1095;
-    let t1236 = 0.5 * t1096 + 0.5 * t1097 - 0.5 * t1104 - 0.5 * t1105;
-    let t1237 = 0.5 * t1099 + 0.5 * t1100 - 0.5 * t1111 - 0.5 * t1112;
-    let t1238 = dq1 * t1228
-        + dq2 * (t1060 - t663 - 0.5 * t674 - 0.5 * t1058 - 0.5 * t1059 + t1061 + t1062)
-        + dq3 * t1234 + dq4 * t1235 + dq6 * t1236 + dq7 * t1237;
-    let t1239 = 0.5 * t608 - 0.5 * t469 - 0.5 * t936 - 0.5 * t937 + 0.5 * t938
-        + 0.5 * t962;
-    let t1240 = 0.5 * t970 - 0.5 * t749 + 0.5 * t971 + 0.5 * t973 - 0.5 * t974
-        - 0.5 * t997 - 0.5 * t998 - 0.5 * t999;
-    let t1241 = 0.5 * t840 + 0.5 * t899 + 0.5 * t981 + 0.5 * t983 + 0.5 * t984
-        - 0.5 * t1031 - 0.5 * t1032;
-    let t1242 = dq1 * t1229 + dq2 * t1234
-        + dq3 * (t673 - t122 - 0.5 * t672 - t695 + t696) + dq4 * t1239 + dq6 * t1240
-        + dq7 * t1241;
-    let t1243 = 0.5 * t526 - 0.5 * t498 + 0.5 * t1115 + 0.5 * t1116;
-    let t1244 = 0.5 * t574 - 0.5 * t541 + 0.5 * t1117 + 0.5 * t1118;
-    let t1245 = dq1 * t1230 + dq2 * t1235 + dq3 * t1239
-        + dq4 * (t1062 - t663 - 0.5 * t674 - 0.5 * t677) + dq6 * t1243 + dq7 * t1244;
-    let t1246 = 0.5 * t697 + 0.5 * t699;
-    let t1247 = 0.5 * t760 + 0.5 * t852;
-    let t1248 = dq6 * t1246 + dq7 * t1247;
-    let t1249 = 0.5 * t567 - 0.5 * t536 + 0.5 * t787 + 0.5 * t894;
-    let t1250 = dq1 * t1231 + dq2 * t1236 + dq3 * t1240 + dq4 * t1243 + dq5 * t1246
-        + dq6 * t879 + dq7 * t1249;
-    let t1251 = dq1 * t1232 + dq2 * t1237 + dq3 * t1241 + dq4 * t1244 + dq5 * t1247
-        + dq6 * t1249 + dq7 * (t779 + p.o7x * p.m7 * t8 * t72);
-    let t1252 = 0.5 * t986 - 0.5 * t885 - 0.5 * t886 - 0.5 * t887 - 0.5 * t888
-        - 0.5 * t889 - 0.5 * t987;
-    let t1253 = 0.5 * t988 - 0.5 * t920 - 0.5 * t923 - 0.5 * t924;
-    let t1254 = 0.5 * t990 - 0.5 * t943 - 0.5 * t947 + 0.5 * t991;
-    let t1255 = 0.5 * t995 - 0.5 * t969 - 0.5 * t975 + 0.5 * t1000;
-    let t1256 = 0.5 * t1013 + 0.5 * t1019 - 0.5 * t1039 - 0.5 * t1045;
-    let t1257 = dq1 * (t750 - 0.5 * t699 - 0.5 * t716 - 0.5 * t717 - 0.5 * t748 + t751)
-        + dq2 * t1252 + dq3 * t1253 + dq4 * t1254 + dq5 * t1255 + dq7 * t1256;
-    let t1258 = 0.5 * t1101 - 0.5 * t519 - 0.5 * t1077 - 0.5 * t1078;
-    let t1259 = 0.5 * t1102 - 0.5 * t1087 - 0.5 * t1088 - 0.5 * t1089 + 0.5 * t1103;
-    let t1260 = 0.5 * t1104 - 0.5 * t1096 - 0.5 * t1097 + 0.5 * t1105;
-    let t1261 = 0.5 * t1106 + 0.5 * t1107 - 0.5 * t1113 - 0.5 * t1114;
-    let t1262 = dq1 * t1252
-        + dq2
-            * (t1005 - 0.5 * t721 - t1004 - 0.5 * t1063 - t1064 - t1065 - t1066 - t1067)
-        + dq3 * t1258 + dq4 * t1259 + dq5 * t1260 + dq7 * t1261;
-    let t1263 = 0.5 * t614 - 0.5 * t506 - 0.5 * t944 - 0.5 * t945 - 0.5 * t946;
-    let t1264 = 0.5 * t749 - 0.5 * t970 - 0.5 * t971 - 0.5 * t973 + 0.5 * t974
-        + 0.5 * t997 + 0.5 * t998 + 0.5 * t999;
-    let t1265 = 0.5 * t1016 + 0.5 * t1017 + 0.5 * t1018 - 0.5 * t1042 - 0.5 * t1043
-        + 0.5 * t1044;
-    let t1266 = dq1 * t1253 + dq2 * t1258
-        + dq3 * (t750 - 0.5 * t699 - 0.5 * t716 - 0.5 * t717 + t751) + dq4 * t1263
-        + dq5 * t1264 + dq7 * t1265;
-    let t1267 = 0.5 * t498 - 0.5 * t526 - 0.5 * t1115 - 0.5 * t1116;
-    let t1268 = 0.5 * t807 + 0.5 * t1119 - 0.5 * t1120 - 0.5 * t1121;
-    let t1269 = dq1 * t1254 + dq2 * t1259 + dq3 * t1263
-        + dq4 * (t1005 - 0.5 * t721 - t1004 - t1066 - t1067) + dq5 * t1267 + dq7 * t1268;
-    let t1270 = 0.5 * t536 - 0.5 * t567 + 0.5 * t787 + 0.5 * t894;
-    let t1271 = dq1 * t1255 + dq2 * t1260 + dq3 * t1264 + dq4 * t1267
-        + dq5 * (-0.5 * t697 - 0.5 * t699) + dq7 * t1270;
-    let t1272 = 0.5 * t762 - t754 + 0.5 * t770;
-    let t1273 = dq1 * t1256 + dq2 * t1261 + dq3 * t1265 + dq4 * t1268 + dq5 * t1270
-        + dq6 * t1272 + dq7 * t767;
-    let t1274 = 0.5 * t1020 - 0.5 * t905 - 0.5 * t906 - 0.5 * t907 - 0.5 * t908
-        - 0.5 * t909 - 0.5 * t1021;
-    let t1275 = 0.5 * t1022 - 0.5 * t925 - 0.5 * t926 - 0.5 * t927;
-    let t1276 = 0.5 * t1024 - 0.5 * t951 - 0.5 * t955 + 0.5 * t1025;
-    let t1277 = 0.5 * t1029 - 0.5 * t979 - 0.5 * t985 + 0.5 * t1033;
-    let t1278 = 0.5 * t1039 - 0.5 * t1013 - 0.5 * t1019 + 0.5 * t1045;
-    let t1279 = dq1
-        * (-0.5 * t760 - 0.5 * t792 - 0.5 * t848 - t849 - t850 - t851 - 0.5 * t852)
-        + dq2 * t1274 + dq3 * t1275 + dq4 * t1276 + dq5 * t1277 + dq6 * t1278;
-    let t1280 = 0.5 * t1108 - 0.5 * t563 - 0.5 * t1079 - 0.5 * t1080;
-    let t1281 = 0.5 * t1109 - 0.5 * t1090 - 0.5 * t1091 - 0.5 * t1092 + 0.5 * t1110;
-    let t1282 = 0.5 * t1111 - 0.5 * t1099 - 0.5 * t1100 + 0.5 * t1112;
-    let t1283 = 0.5 * t1113 - 0.5 * t1106 - 0.5 * t1107 + 0.5 * t1114;
-    let t1284 = dq1 * t1274
-        + dq2
-            * (t754 - 0.5 * t762 + t777 + t949 - 0.5 * t1068 - 0.5 * t1069 - t1070
-                - t1071 - 0.5 * t1072) + dq3 * t1280 + dq4 * t1281 + dq5 * t1282
-        + dq6 * t1283;
-    let t1285 = 0.5 * t622 - 0.5 * t553 - 0.5 * t952 - 0.5 * t953 - 0.5 * t954;
-    let t1286 = 0.5 * t1031 - 0.5 * t840 - 0.5 * t899 - 0.5 * t981 - 0.5 * t983
-        - 0.5 * t984 + 0.5 * t1032;
-    let t1287 = 0.5 * t1042 - 0.5 * t1016 - 0.5 * t1017 - 0.5 * t1018 + 0.5 * t1043
-        - 0.5 * t1044;
-    let t1288 = dq1 * t1275 + dq2 * t1280
-        + dq3 * (-0.5 * t760 - 0.5 * t792 - t849 - t850 - t851 - 0.5 * t852)
-        + dq4 * t1285 + dq5 * t1286 + dq6 * t1287;
-    let t1289 = 0.5 * t541 - 0.5 * t574 - 0.5 * t1117 - 0.5 * t1118;
-    let t1290 = 0.5 * t1120 - 0.5 * t807 - 0.5 * t1119 + 0.5 * t1121;
-    let t1291 = dq1 * t1276 + dq2 * t1281 + dq3 * t1285
-        + dq4 * (t754 - 0.5 * t762 + t777 - 0.5 * t821 + t949 - 0.5 * t1072)
-        + dq5 * t1289 + dq6 * t1290;
-    let t1292 = 0.5 * t567 - 0.5 * t536 - 0.5 * t787 - 0.5 * t894;
-    let t1293 = dq1 * t1277 + dq2 * t1282 + dq3 * t1286 + dq4 * t1289
-        + dq5 * (-0.5 * t760 - 0.5 * t852) + dq6 * t1292;
-    let t1294 = dq1 * t1278 + dq2 * t1283 + dq3 * t1287 + dq4 * t1290 + dq5 * t1292
-        + dq6 * (t754 - 0.5 * t762 - 0.5 * t770);
-    let t1295 = p.i1zz + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz
-        + p.m1 * (p.c1y * p.c1y + p.c1x * p.c1x) + t17 + p.m2 * (t14 + p.c2z * p.c2z)
-        + t226 + t246 + t1 * t365 + 2.0 * t369 + 2.0 * t371 + 2.0 * t372 + t373 + t374
-        + t375 + t376;
-    let t1296 = 1.0 / t1295;
-    let t1297 = (t3 * t408 + t7 * t426 + t6 * t427 + t0 * t428 + t1 * t429) * t1296;
-    let t1298 = (t5 * t432 + t1 * t436 + t0 * t437) * t1296;
-    let t1299 = (t1 * t453 + t0 * t462) * t1296;
-    let t1300 = (t1 * t483 + t0 * t492) * t1296;
-    let t1301 = (t1 * t520 + t0 * t533) * t1296;
-    let t1302 = (t1 * t564 + t0 * t581) * t1296;
-    let t1303 = p.i2zz + p.i3yy + p.i4zz + p.i5yy + p.i6zz + p.i7yy + p.m2 * (t13 + t14)
-        + p.m3 * (t16 + t105 + t106) + 2.0 * t522 + 2.0 * t523 + t3 * t589 + t7 * t591
-        + 2.0 * t4 * t592 + 2.0 * t5 * t593 + t595 + 2.0 * t597
-        + p.m7 * (t41 + t44 + t101 + t102 + t103 + t104 + t162)
-        + p.m5 * (t28 + t63 + t64 + t101 + t103 + t104)
-        + p.m6 * (t34 + t35 + t101 + t102 + t103 + t104)
-        + p.m4 * (t24 + t25 + t103 + t104) - t1295 * t1297 * t1297;
-    let t1304 = 1.0 / t1303;
-    let t1305 = t1304 * (t3 * t407 + t598 - t1295 * t1297 * t1298);
-    let t1306 = t1304 * (t7 * t601 + t602 + t3 * t604 - t1295 * t1297 * t1299);
-    let t1307 = t1304 * (t3 * t611 + t612 - t1295 * t1297 * t1300);
-    let t1308 = t1304 * (t613 + t3 * t621 - t1295 * t1297 * t1301);
-    let t1309 = t1304 * (t3 * t632 + t633 - t1295 * t1297 * t1302);
-    let t1310 = p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz + t17 + t226 + t246
-        + 2.0 * t369 + 2.0 * t371 + 2.0 * t372 + t373 + t374 + t375 + t376
-        - t1295 * t1298 * t1298 - t1303 * t1305 * t1305;
-    let t1311 = 1.0 / t1310;
-    let t1312 = t1311
-        * (t127 + t457 + t460 + t461 - t1295 * t1298 * t1299 - t1303 * t1305 * t1306);
-    let t1313 = t1311
-        * (t330 + t367 + t488 + t490 + t491 - t1295 * t1298 * t1300
-            - t1303 * t1305 * t1307);
-    let t1314 = t1311
-        * (t529 + t530 + t532 - t1295 * t1298 * t1301 - t1303 * t1305 * t1308);
-    let t1315 = t1311
-        * (t576 + t577 + t578 + t580 - t1295 * t1298 * t1302 - t1303 * t1305 * t1309);
-    let t1316 = p.i4zz + p.i5yy + p.i6zz + p.i7yy + p.m4 * (t24 + t25) + t281
-        + 2.0 * t522 + 2.0 * t523 + t595 + 2.0 * t597
-        + p.m7 * (t41 + t44 + t101 + t102 + t162) + p.m5 * (t28 + t63 + t64 + t101)
-        + p.m6 * (t34 + t35 + t101 + t102) - t1295 * t1299 * t1299
-        - t1303 * t1306 * t1306 - t1310 * t1312 * t1312;
-    let t1317 = 1.0 / t1316;
-    let t1318 = t1317
-        * (t7 * t379 + t6 * t386 - t1295 * t1299 * t1300 - t1303 * t1306 * t1307
-            - t1310 * t1312 * t1313);
-    let t1319 = t1317
-        * (t257 + t258 + t634 + t635 - t1295 * t1299 * t1301 - t1303 * t1306 * t1308
-            - t1310 * t1312 * t1314);
-    let t1320 = t1317
-        * (t636 + t637 + p.o5x * p.m7 * t9 * t54 - t1295 * t1299 * t1302
-            - t1303 * t1306 * t1309 - t1310 * t1312 * t1315);
-    let t1321 = p.i5zz + p.i6yy + p.i7zz + t29 + t115 + t132 + t155
-        - t1295 * t1300 * t1300 - t1303 * t1307 * t1307 - t1310 * t1313 * t1313
-        - t1316 * t1318 * t1318;
-    let t1322 = 1.0 / t1321;
-    let t1323 = t1322
-        * (t214 + t385 - t1295 * t1300 * t1301 - t1303 * t1307 * t1308
-            - t1310 * t1313 * t1314 - t1316 * t1318 * t1319);
-    let t1324 = t1322
-        * (t550 + t638 - t1295 * t1300 * t1302 - t1303 * t1307 * t1309
-            - t1310 * t1313 * t1315 - t1316 * t1318 * t1320);
-    let t1325 = p.i6zz + p.i7yy + t36 + t182 + t524 - t1295 * t1301 * t1301
-        - t1303 * t1308 * t1308 - t1310 * t1314 * t1314 - t1316 * t1319 * t1319
-        - t1321 * t1323 * t1323;
-    let t1326 = 1.0 / t1325;
-    let t1327 = t1326
-        * (t173 + t175 - t1295 * t1301 * t1302 - t1303 * t1308 * t1309
-            - t1310 * t1314 * t1315 - t1316 * t1319 * t1320 - t1321 * t1323 * t1324);
-    let t1328 = 1.0
-        / (p.i7zz + t42 - t1295 * t1302 * t1302 - t1303 * t1309 * t1309
-            - t1310 * t1315 * t1315 - t1316 * t1320 * t1320 - t1321 * t1324 * t1324
-            - t1325 * t1327 * t1327);
-    let t1329 = 1.0 / p.r_weight[0];
-    let t1330 = 1.0 / p.r_weight[1];
-    let t1331 = 1.0 / p.r_weight[2];
-    let t1332 = 1.0 / p.r_weight[3];
-    let t1333 = 1.0 / p.r_weight[4];
-    let t1334 = 1.0 / p.r_weight[5];
-    let t1335 = 1.0 / p.r_weight[6];
-    let t1336 = s1_9 - s1_8 * t1297;
-    let t1337 = s1_10 - s1_8 * t1298 - t1305 * t1336;
-    let t1338 = s1_11 - s1_8 * t1299 - t1306 * t1336 - t1312 * t1337;
-    let t1339 = s1_12 - s1_8 * t1300 - t1307 * t1336 - t1313 * t1337 - t1318 * t1338;
-    let t1340 = s1_13 - s1_8 * t1301 - t1308 * t1336 - t1314 * t1337 - t1319 * t1338
-        - t1323 * t1339;
-    let t1341 = t1328
-        * (s1_14 - s1_8 * t1302 - t1309 * t1336 - t1315 * t1337 - t1320 * t1338
-            - t1324 * t1339 - t1327 * t1340);
-    let t1342 = t1326 * t1340 - t1327 * t1341;
-    let t1343 = t1322 * t1339 - t1323 * t1342 - t1324 * t1341;
-    let t1344 = t1317 * t1338 - t1318 * t1343 - t1319 * t1342 - t1320 * t1341;
-    let t1345 = t1311 * t1337 - t1312 * t1344 - t1313 * t1343 - t1314 * t1342
-        - t1315 * t1341;
-    let t1346 = t1304 * t1336 - t1305 * t1345 - t1306 * t1344 - t1307 * t1343
-        - t1308 * t1342 - t1309 * t1341;
-    let t1347 = s1_8 * t1296 - t1297 * t1346 - t1298 * t1345 - t1299 * t1344
-        - t1300 * t1343 - t1301 * t1342 - t1302 * t1341;
-    let t1348 = s2_9 - s2_8 * t1297;
-    let t1349 = s2_10 - s2_8 * t1298 - t1305 * t1348;
-    let t1350 = s2_11 - s2_8 * t1299 - t1306 * t1348 - t1312 * t1349;
-    let t1351 = s2_12 - s2_8 * t1300 - t1307 * t1348 - t1313 * t1349 - t1318 * t1350;
-    let t1352 = s2_13 - s2_8 * t1301 - t1308 * t1348 - t1314 * t1349 - t1319 * t1350
-        - t1323 * t1351;
-    let t1353 = t1328
-        * (s2_14 - s2_8 * t1302 - t1309 * t1348 - t1315 * t1349 - t1320 * t1350
-            - t1324 * t1351 - t1327 * t1352);
-    let t1354 = t1326 * t1352 - t1327 * t1353;
-    let t1355 = t1322 * t1351 - t1323 * t1354 - t1324 * t1353;
-    let t1356 = t1317 * t1350 - t1318 * t1355 - t1319 * t1354 - t1320 * t1353;
-    let t1357 = t1311 * t1349 - t1312 * t1356 - t1313 * t1355 - t1314 * t1354
-        - t1315 * t1353;
-    let t1358 = t1304 * t1348 - t1305 * t1357 - t1306 * t1356 - t1307 * t1355
-        - t1308 * t1354 - t1309 * t1353;
-    let t1359 = s2_8 * t1296 - t1297 * t1358 - t1298 * t1357 - t1299 * t1356
-        - t1300 * t1355 - t1301 * t1354 - t1302 * t1353;
-    let t1360 = s3_9 - s3_8 * t1297;
-    let t1361 = s3_10 - s3_8 * t1298 - t1305 * t1360;
-    let t1362 = s3_11 - s3_8 * t1299 - t1306 * t1360 - t1312 * t1361;
-    let t1363 = s3_12 - s3_8 * t1300 - t1307 * t1360 - t1313 * t1361 - t1318 * t1362;
-    let t1364 = s3_13 - s3_8 * t1301 - t1308 * t1360 - t1314 * t1361 - t1319 * t1362
-        - t1323 * t1363;
-    let t1365 = t1328
-        * (s3_14 - s3_8 * t1302 - t1309 * t1360 - t1315 * t1361 - t1320 * t1362
-            - t1324 * t1363 - t1327 * t1364);
-    let t1366 = t1326 * t1364 - t1327 * t1365;
-    let t1367 = t1322 * t1363 - t1323 * t1366 - t1324 * t1365;
-    let t1368 = t1317 * t1362 - t1318 * t1367 - t1319 * t1366 - t1320 * t1365;
-    let t1369 = t1311 * t1361 - t1312 * t1368 - t1313 * t1367 - t1314 * t1366
-        - t1315 * t1365;
-    let t1370 = t1304 * t1360 - t1305 * t1369 - t1306 * t1368 - t1307 * t1367
-        - t1308 * t1366 - t1309 * t1365;
-    let t1371 = s3_8 * t1296 - t1297 * t1370 - t1298 * t1369 - t1299 * t1368
-        - t1300 * t1367 - t1301 * t1366 - t1302 * t1365;
-    let t1372 = s4_9 - s4_8 * t1297;
-    let t1373 = s4_10 - s4_8 * t1298 - t1305 * t1372;
-    let t1374 = s4_11 - s4_8 * t1299 - t1306 * t1372 - t1312 * t1373;
-    let t1375 = s4_12 - s4_8 * t1300 - t1307 * t1372 - t1313 * t1373 - t1318 * t1374;
-    let t1376 = s4_13 - s4_8 * t1301 - t1308 * t1372 - t1314 * t1373 - t1319 * t1374
-        - t1323 * t1375;
-    let t1377 = t1328
-        * (s4_14 - s4_8 * t1302 - t1309 * t1372 - t1315 * t1373 - t1320 * t1374
-            - t1324 * t1375 - t1327 * t1376);
-    let t1378 = t1326 * t1376 - t1327 * t1377;
-    let t1379 = t1322 * t1375 - t1323 * t1378 - t1324 * t1377;
-    let t1380 = t1317 * t1374 - t1318 * t1379 - t1319 * t1378 - t1320 * t1377;
-    let t1381 = t1311 * t1373 - t1312 * t1380 - t1313 * t1379 - t1314 * t1378
-        - t1315 * t1377;
-    let t1382 = t1304 * t1372 - t1305 * t1381 - t1306 * t1380 - t1307 * t1379
-        - t1308 * t1378 - t1309 * t1377;
-    let t1383 = s4_8 * t1296 - t1297 * t1382 - t1298 * t1381 - t1299 * t1380
-        - t1300 * t1379 - t1301 * t1378 - t1302 * t1377;
-    let t1384 = s5_9 - s5_8 * t1297;
-    let t1385 = s5_10 - s5_8 * t1298 - t1305 * t1384;
-    let t1386 = s5_11 - s5_8 * t1299 - t1306 * t1384 - t1312 * t1385;
-    let t1387 = s5_12 - s5_8 * t1300 - t1307 * t1384 - t1313 * t1385 - t1318 * t1386;
-    let t1388 = s5_13 - s5_8 * t1301 - t1308 * t1384 - t1314 * t1385 - t1319 * t1386
-        - t1323 * t1387;
-    let t1389 = t1328
-        * (s5_14 - s5_8 * t1302 - t1309 * t1384 - t1315 * t1385 - t1320 * t1386
-            - t1324 * t1387 - t1327 * t1388);
-    let t1390 = t1326 * t1388 - t1327 * t1389;
-    let t1391 = t1322 * t1387 - t1323 * t1390 - t1324 * t1389;
-    let t1392 = t1317 * t1386 - t1318 * t1391 - t1319 * t1390 - t1320 * t1389;
-    let t1393 = t1311 * t1385 - t1312 * t1392 - t1313 * t1391 - t1314 * t1390
-        - t1315 * t1389;
-    let t1394 = t1304 * t1384 - t1305 * t1393 - t1306 * t1392 - t1307 * t1391
-        - t1308 * t1390 - t1309 * t1389;
-    let t1395 = s5_8 * t1296 - t1297 * t1394 - t1298 * t1393 - t1299 * t1392
-        - t1300 * t1391 - t1301 * t1390 - t1302 * t1389;
-    let t1396 = s6_9 - s6_8 * t1297;
-    let t1397 = s6_10 - s6_8 * t1298 - t1305 * t1396;
-    let t1398 = s6_11 - s6_8 * t1299 - t1306 * t1396 - t1312 * t1397;
-    let t1399 = s6_12 - s6_8 * t1300 - t1307 * t1396 - t1313 * t1397 - t1318 * t1398;
-    let t1400 = s6_13 - s6_8 * t1301 - t1308 * t1396 - t1314 * t1397 - t1319 * t1398
-        - t1323 * t1399;
-    let t1401 = t1328
-        * (s6_14 - s6_8 * t1302 - t1309 * t1396 - t1315 * t1397 - t1320 * t1398
-            - t1324 * t1399 - t1327 * t1400);
-    let t1402 = t1326 * t1400 - t1327 * t1401;
-    let t1403 = t1322 * t1399 - t1323 * t1402 - t1324 * t1401;
-    let t1404 = t1317 * t1398 - t1318 * t1403 - t1319 * t1402 - t1320 * t1401;
-    let t1405 = t1311 * t1397 - t1312 * t1404 - t1313 * t1403 - t1314 * t1402
-        - t1315 * t1401;
-    let t1406 = t1304 * t1396 - t1305 * t1405 - t1306 * t1404 - t1307 * t1403
-        - t1308 * t1402 - t1309 * t1401;
-    let t1407 = s6_8 * t1296 - t1297 * t1406 - t1298 * t1405 - t1299 * t1404
-        - t1300 * t1403 - t1301 * t1402 - t1302 * t1401;
-    let t1408 = s7_9 - s7_8 * t1297;
-    let t1409 = s7_10 - s7_8 * t1298 - t1305 * t1408;
-    let t1410 = s7_11 - s7_8 * t1299 - t1306 * t1408 - t1312 * t1409;
-    let t1411 = s7_12 - s7_8 * t1300 - t1307 * t1408 - t1313 * t1409 - t1318 * t1410;
-    let t1412 = s7_13 - s7_8 * t1301 - t1308 * t1408 - t1314 * t1409 - t1319 * t1410
-        - t1323 * t1411;
-    let t1413 = t1328
-        * (s7_14 - s7_8 * t1302 - t1309 * t1408 - t1315 * t1409 - t1320 * t1410
-            - t1324 * t1411 - t1327 * t1412);
-    let t1414 = t1326 * t1412 - t1327 * t1413;
-    let t1415 = t1322 * t1411 - t1323 * t1414 - t1324 * t1413;
-    let t1416 = t1317 * t1410 - t1318 * t1415 - t1319 * t1414 - t1320 * t1413;
-    let t1417 = t1311 * t1409 - t1312 * t1416 - t1313 * t1415 - t1314 * t1414
-        - t1315 * t1413;
-    let t1418 = t1304 * t1408 - t1305 * t1417 - t1306 * t1416 - t1307 * t1415
-        - t1308 * t1414 - t1309 * t1413;
-    let t1419 = s7_8 * t1296 - t1297 * t1418 - t1298 * t1417 - t1299 * t1416
-        - t1300 * t1415 - t1301 * t1414 - t1302 * t1413;
-    let t1420 = s8_9 - s8_8 * t1297;
-    let t1421 = s8_10 - s8_8 * t1298 - t1305 * t1420;
-    let t1422 = s8_11 - s8_8 * t1299 - t1306 * t1420 - t1312 * t1421;
-    let t1423 = s8_12 - s8_8 * t1300 - t1307 * t1420 - t1313 * t1421 - t1318 * t1422;
-    let t1424 = s8_13 - s8_8 * t1301 - t1308 * t1420 - t1314 * t1421 - t1319 * t1422
-        - t1323 * t1423;
-    let t1425 = t1328
-        * (s8_14 - s8_8 * t1302 - t1309 * t1420 - t1315 * t1421 - t1320 * t1422
-            - t1324 * t1423 - t1327 * t1424);
-    let t1426 = t1326 * t1424 - t1327 * t1425;
-    let t1427 = t1322 * t1423 - t1323 * t1426 - t1324 * t1425;
-    let t1428 = t1317 * t1422 - t1318 * t1427 - t1319 * t1426 - t1320 * t1425;
-    let t1429 = t1311 * t1421 - t1312 * t1428 - t1313 * t1427 - t1314 * t1426
-        - t1315 * t1425;
-    let t1430 = t1304 * t1420 - t1305 * t1429 - t1306 * t1428 - t1307 * t1427
-        - t1308 * t1426 - t1309 * t1425;
-    let t1431 = s8_8 * t1296 - t1297 * t1430 - t1298 * t1429 - t1299 * t1428
-        - t1300 * t1427 - t1301 * t1426 - t1302 * t1425;
-    let t1432 = s9_9 - s8_9 * t1297;
-    let t1433 = s9_10 - s8_9 * t1298 - t1305 * t1432;
-    let t1434 = s9_11 - s8_9 * t1299 - t1306 * t1432 - t1312 * t1433;
-    let t1435 = s9_12 - s8_9 * t1300 - t1307 * t1432 - t1313 * t1433 - t1318 * t1434;
-    let t1436 = s9_13 - s8_9 * t1301 - t1308 * t1432 - t1314 * t1433 - t1319 * t1434
-        - t1323 * t1435;
-    let t1437 = t1328
-        * (s9_14 - s8_9 * t1302 - t1309 * t1432 - t1315 * t1433 - t1320 * t1434
-            - t1324 * t1435 - t1327 * t1436);
-    let t1438 = t1326 * t1436 - t1327 * t1437;
-    let t1439 = t1322 * t1435 - t1323 * t1438 - t1324 * t1437;
-    let t1440 = t1317 * t1434 - t1318 * t1439 - t1319 * t1438 - t1320 * t1437;
-    let t1441 = t1311 * t1433 - t1312 * t1440 - t1313 * t1439 - t1314 * t1438
-        - t1315 * t1437;
-    let t1442 = t1304 * t1432 - t1305 * t1441 - t1306 * t1440 - t1307 * t1439
-        - t1308 * t1438 - t1309 * t1437;
-    let t1443 = s8_9 * t1296 - t1297 * t1442 - t1298 * t1441 - t1299 * t1440
-        - t1300 * t1439 - t1301 * t1438 - t1302 * t1437;
-    let t1444 = s9_10 - s8_10 * t1297;
-    let t1445 = s10_10 - s8_10 * t1298 - t1305 * t1444;
-    let t1446 = s10_11 - s8_10 * t1299 - t1306 * t1444 - t1312 * t1445;
-    let t1447 = s10_12 - s8_10 * t1300 - t1307 * t1444 - t1313 * t1445 - t1318 * t1446;
-    let t1448 = s10_13 - s8_10 * t1301 - t1308 * t1444 - t1314 * t1445 - t1319 * t1446
-        - t1323 * t1447;
-    let t1449 = t1328
-        * (s10_14 - s8_10 * t1302 - t1309 * t1444 - t1315 * t1445 - t1320 * t1446
-            - t1324 * t1447 - t1327 * t1448);
-    let t1450 = t1326 * t1448 - t1327 * t1449;
-    let t1451 = t1322 * t1447 - t1323 * t1450 - t1324 * t1449;
-    let t1452 = t1317 * t1446 - t1318 * t1451 - t1319 * t1450 - t1320 * t1449;
-    let t1453 = t1311 * t1445 - t1312 * t1452 - t1313 * t1451 - t1314 * t1450
-        - t1315 * t1449;
-    let t1454 = t1304 * t1444 - t1305 * t1453 - t1306 * t1452 - t1307 * t1451
-        - t1308 * t1450 - t1309 * t1449;
-    let t1455 = s8_10 * t1296 - t1297 * t1454 - t1298 * t1453 - t1299 * t1452
-        - t1300 * t1451 - t1301 * t1450 - t1302 * t1449;
-    let t1456 = s9_11 - s8_11 * t1297;
-    let t1457 = s10_11 - s8_11 * t1298 - t1305 * t1456;
-    let t1458 = s11_11 - s8_11 * t1299 - t1306 * t1456 - t1312 * t1457;
-    let t1459 = s11_12 - s8_11 * t1300 - t1307 * t1456 - t1313 * t1457 - t1318 * t1458;
-    let t1460 = s11_13 - s8_11 * t1301 - t1308 * t1456 - t1314 * t1457 - t1319 * t1458
-        - t1323 * t1459;
-    let t1461 = t1328
-        * (s11_14 - s8_11 * t1302 - t1309 * t1456 - t1315 * t1457 - t1320 * t1458
-            - t1324 * t1459 - t1327 * t1460);
-    let t1462 = t1326 * t1460 - t1327 * t1461;
-    let t1463 = t1322 * t1459 - t1323 * t1462 - t1324 * t1461;
-    let t1464 = t1317 * t1458 - t1318 * t1463 - t1319 * t1462 - t1320 * t1461;
-    let t1465 = t1311 * t1457 - t1312 * t1464 - t1313 * t1463 - t1314 * t1462
-        - t1315 * t1461;
-    let t1466 = t1304 * t1456 - t1305 * t1465 - t1306 * t1464 - t1307 * t1463
-        - t1308 * t1462 - t1309 * t1461;
-    let t1467 = s8_11 * t1296 - t1297 * t1466 - t1298 * t1465 - t1299 * t1464
-        - t1300 * t1463 - t1301 * t1462 - t1302 * t1461;
-    let t1468 = s9_12 - s8_12 * t1297;
-    let t1469 = s10_12 - s8_12 * t1298 - t1305 * t1468;
-    let t1470 = s11_12 - s8_12 * t1299 - t1306 * t1468 - t1312 * t1469;
-    let t1471 = s12_12 - s8_12 * t1300 - t1307 * t1468 - t1313 * t1469 - t1318 * t1470;
-    let t1472 = s12_13 - s8_12 * t1301 - t1308 * t1468 - t1314 * t1469 - t1319 * t1470
-        - t1323 * t1471;
-    let t1473 = t1328
-        * (s12_14 - s8_12 * t1302 - t1309 * t1468 - t1315 * t1469 - t1320 * t1470
-            - t1324 * t1471 - t1327 * t1472);
-    let t1474 = t1326 * t1472 - t1327 * t1473;
-    let t1475 = t1322 * t1471 - t1323 * t1474 - t1324 * t1473;
-    let t1476 = t1317 * t1470 - t1318 * t1475 - t1319 * t1474 - t1320 * t1473;
-    let t1477 = t1311 * t1469 - t1312 * t1476 - t1313 * t1475 - t1314 * t1474
-        - t1315 * t1473;
-    let t1478 = t1304 * t1468 - t1305 * t1477 - t1306 * t1476 - t1307 * t1475
-        - t1308 * t1474 - t1309 * t1473;
-    let t1479 = s8_12 * t1296 - t1297 * t1478 - t1298 * t1477 - t1299 * t1476
-        - t1300 * t1475 - t1301 * t1474 - t1302 * t1473;
-    let t1480 = s9_13 - s8_13 * t1297;
-    let t1481 = s10_13 - s8_13 * t1298 - t1305 * t1480;
-    let t1482 = s11_13 - s8_13 * t1299 - t1306 * t1480 - t1312 * t1481;
-    let t1483 = s12_13 - s8_13 * t1300 - t1307 * t1480 - t1313 * t1481 - t1318 * t1482;
-    let t1484 = s13_13 - s8_13 * t1301 - t1308 * t1480 - t1314 * t1481 - t1319 * t1482
-        - t1323 * t1483;
-    let t1485 = t1328
-        * (s13_14 - s8_13 * t1302 - t1309 * t1480 - t1315 * t1481 - t1320 * t1482
-            - t1324 * t1483 - t1327 * t1484);
-    let t1486 = t1326 * t1484 - t1327 * t1485;
-    let t1487 = t1322 * t1483 - t1323 * t1486 - t1324 * t1485;
-    let t1488 = t1317 * t1482 - t1318 * t1487 - t1319 * t1486 - t1320 * t1485;
-    let t1489 = t1311 * t1481 - t1312 * t1488 - t1313 * t1487 - t1314 * t1486
-        - t1315 * t1485;
-    let t1490 = t1304 * t1480 - t1305 * t1489 - t1306 * t1488 - t1307 * t1487
-        - t1308 * t1486 - t1309 * t1485;
-    let t1491 = s8_13 * t1296 - t1297 * t1490 - t1298 * t1489 - t1299 * t1488
-        - t1300 * t1487 - t1301 * t1486 - t1302 * t1485;
-    let t1492 = s9_14 - s8_14 * t1297;
-    let t1493 = s10_14 - s8_14 * t1298 - t1305 * t1492;
-    let t1494 = s11_14 - s8_14 * t1299 - t1306 * t1492 - t1312 * t1493;
-    let t1495 = s12_14 - s8_14 * t1300 - t1307 * t1492 - t1313 * t1493 - t1318 * t1494;
-    let t1496 = s13_14 - s8_14 * t1301 - t1308 * t1492 - t1314 * t1493 - t1319 * t1494
-        - t1323 * t1495;
-    let t1497 = t1328
-        * (s14_14 - s8_14 * t1302 - t1309 * t1492 - t1315 * t1493 - t1320 * t1494
-            - t1324 * t1495 - t1327 * t1496);
-    let t1498 = t1326 * t1496 - t1327 * t1497;
-    let t1499 = t1322 * t1495 - t1323 * t1498 - t1324 * t1497;
-    let t1500 = t1317 * t1494 - t1318 * t1499 - t1319 * t1498 - t1320 * t1497;
-    let t1501 = t1311 * t1493 - t1312 * t1500 - t1313 * t1499 - t1314 * t1498
-        - t1315 * t1497;
-    let t1502 = t1304 * t1492 - t1305 * t1501 - t1306 * t1500 - t1307 * t1499
-        - t1308 * t1498 - t1309 * t1497;
-    let t1503 = s8_14 * t1296 - t1297 * t1502 - t1298 * t1501 - t1299 * t1500
-        - t1300 * t1499 - t1301 * t1498 - t1302 * t1497;
+    let t0 = q1.sin();
+    let t1 = q2.cos();
+    let t2 = q2.sin();
+    let t3 = q3.cos();
+    let t4 = q3.sin();
+    let t5 = q4.cos();
+    let t6 = q4.sin();
+    let t7 = q5.cos();
+    let t8 = q5.sin();
+    let t9 = q6.cos();
+    let t10 = q6.sin();
+    let t11 = q7.cos();
+    let t12 = q7.sin();
+    let t13 = q1.cos();
+    let t14 = -t0;
+    let t15 = t0;
+    let t16 = t1 * t13;
+    let t17 = -t2 * t13;
+    let t18 = t1 * t15;
+    let t19 = -t2 * t15;
+    let t20 = -t2;
+    let t21 = -t1;
+    let t22 = t3 * t16 + t4 * t14;
+    let t23 = t3 * t14 - t4 * t16;
+    let t24 = -t17;
+    let t25 = p.o3y * t17;
+    let t26 = t3 * t18 + t4 * t13;
+    let t27 = t3 * t13 - t4 * t18;
+    let t28 = -t19;
+    let t29 = p.o3y * t19;
+    let t30 = t3 * t20;
+    let t31 = -t4 * t20;
+    let t32 = -t21;
+    let t33 = p.o1z + p.o3y * t21;
+    let t34 = t5 * t22 + t6 * t24;
+    let t35 = t5 * t24 - t6 * t22;
+    let t36 = -t23;
+    let t37 = t25 + p.o4x * t22;
+    let t38 = t5 * t26 + t6 * t28;
+    let t39 = t5 * t28 - t6 * t26;
+    let t40 = -t27;
+    let t41 = t29 + p.o4x * t26;
+    let t42 = t5 * t30 + t6 * t32;
+    let t43 = t5 * t32 - t6 * t30;
+    let t44 = -t31;
+    let t45 = t33 + p.o4x * t30;
+    let t46 = t7 * t34 - t8 * t36;
+    let t47 = -t8 * t34 - t7 * t36;
+    let t48 = t37 + p.o5x * t34 + p.o5y * t35;
+    let t49 = t7 * t38 - t8 * t40;
+    let t50 = -t8 * t38 - t7 * t40;
+    let t51 = t41 + p.o5x * t38 + p.o5y * t39;
+    let t52 = t7 * t42 - t8 * t44;
+    let t53 = -t8 * t42 - t7 * t44;
+    let t54 = t45 + p.o5x * t42 + p.o5y * t43;
+    let t55 = t9 * t46 + t10 * t35;
+    let t56 = t9 * t35 - t10 * t46;
+    let t57 = -t47;
+    let t58 = t9 * t49 + t10 * t39;
+    let t59 = t9 * t39 - t10 * t49;
+    let t60 = -t50;
+    let t61 = t9 * t52 + t10 * t43;
+    let t62 = t9 * t43 - t10 * t52;
+    let t63 = -t53;
+    let t64 = t11 * t55 + t12 * t57;
+    let t65 = t11 * t57 - t12 * t55;
+    let t66 = -t56;
+    let t67 = t48 + p.o7x * t55;
+    let t68 = t11 * t58 + t12 * t60;
+    let t69 = t11 * t60 - t12 * t58;
+    let t70 = -t59;
+    let t71 = t51 + p.o7x * t58;
+    let t72 = t11 * t61 + t12 * t63;
+    let t73 = t11 * t63 - t12 * t61;
+    let t74 = -t62;
+    let t75 = t54 + p.o7x * t61;
+    let t76 = p.c1x * t13 + p.c1y * t14;
+    let t77 = p.c1x * t15 + p.c1y * t13;
+    let t78 = p.o1z + p.c1z;
+    let t79 = -p.o1z * t13;
+    let t80 = p.o1z * t14;
+    let t81 = dq2 * t14;
+    let t82 = dq2 * t13;
+    let t83 = dq2 * t79;
+    let t84 = dq2 * t80;
+    let t85 = -dq1 * t13;
+    let t86 = dq1 * t14;
+    let t87 = t13 * t81 - t14 * t82;
+    let t88 = -dq1 * t80;
+    let t89 = dq1 * t79;
+    let t90 = t80 * t81 - t79 * t82 + t13 * t83 - t14 * t84;
+    let t91 = p.c2x * t16 + p.c2y * t17 + p.c2z * t14;
+    let t92 = p.c2x * t18 + p.c2y * t19 + p.c2z * t13;
+    let t93 = p.o1z + p.c2x * t20 + p.c2y * t21;
+    let t94 = p.i2xx * t16 + p.i2xy * t17 + p.i2xz * t14;
+    let t95 = p.i2xy * t16 + p.i2yy * t17 + p.i2yz * t14;
+    let t96 = p.i2xz * t16 + p.i2yz * t17 + p.i2zz * t14;
+    let t97 = p.i2xx * t18 + p.i2xy * t19 + p.i2xz * t13;
+    let t98 = p.i2xy * t18 + p.i2yy * t19 + p.i2yz * t13;
+    let t99 = t16 * t94 + t17 * t95 + t14 * t96;
+    let t100 = t18 * t94 + t19 * t95 + t13 * t96;
+    let t101 = t20 * t94 + t21 * t95;
+    let t102 = t18 * t97 + t19 * t98
+        + t13 * (p.i2xz * t18 + p.i2yz * t19 + p.i2zz * t13);
+    let t103 = t20 * t97 + t21 * t98;
+    let t104 = t20 * (p.i2xx * t20 + p.i2xy * t21) + t21 * (p.i2xy * t20 + p.i2yy * t21);
+    let t105 = p.m2 * t91;
+    let t106 = p.m2 * t92;
+    let t107 = p.m2 * t93;
+    let t108 = p.m2 * (t91 * t91 + t92 * t92 + t93 * t93);
+    let t109 = t99 - t91 * t105 + t108;
+    let t110 = t100 - t92 * t105;
+    let t111 = t101 - t93 * t105;
+    let t112 = t102 + t108 - t92 * t106;
+    let t113 = t103 - t93 * t106;
+    let t114 = t104 + t108 - t93 * t107;
+    let t115 = t83 + t82 * t93 - dq1 * t92;
+    let t116 = t84 + dq1 * t91 - t81 * t93;
+    let t117 = t81 * t92 - t82 * t91;
+    let t118 = t82 * t101;
+    let t119 = dq1 * t100;
+    let t120 = t81 * t103;
+    let t121 = p.m2 * t115;
+    let t122 = p.m2 * t116;
+    let t123 = p.m2 * t117;
+    let t124 = p.m2 * (t91 * t115 + t92 * t116 + t93 * t117);
+    let t125 = t29 * t32 - t28 * t33;
+    let t126 = t24 * t33 - t25 * t32;
+    let t127 = t25 * t28 - t24 * t29;
+    let t128 = t81 + dq3 * t24;
+    let t129 = t82 + dq3 * t28;
+    let t130 = dq1 + dq3 * t32;
+    let t131 = t83 + dq3 * t125;
+    let t132 = t84 + dq3 * t126;
+    let t133 = dq3 * t127;
+    let t134 = t32 * t129 - t28 * t130;
+    let t135 = t24 * t130 - t32 * t128;
+    let t136 = t28 * t128 - t24 * t129;
+    let t137 = t127 * t129 - t126 * t130 + t32 * t132 - t28 * t133;
+    let t138 = t125 * t130 - t127 * t128 + t24 * t133 - t32 * t131;
+    let t139 = t126 * t128 - t125 * t129 + t28 * t131 - t24 * t132;
+    let t140 = t25 + p.c3x * t22 + p.c3y * t23 + p.c3z * t24;
+    let t141 = t29 + p.c3x * t26 + p.c3y * t27 + p.c3z * t28;
+    let t142 = t33 + p.c3x * t30 + p.c3y * t31 + p.c3z * t32;
+    let t143 = p.i3xx * t22 + p.i3xy * t23 + p.i3xz * t24;
+    let t144 = p.i3xy * t22 + p.i3yy * t23 + p.i3yz * t24;
+    let t145 = p.i3xz * t22 + p.i3yz * t23 + p.i3zz * t24;
+    let t146 = p.i3xx * t26 + p.i3xy * t27 + p.i3xz * t28;
+    let t147 = p.i3xy * t26 + p.i3yy * t27 + p.i3yz * t28;
+    let t148 = p.i3xz * t26 + p.i3yz * t27 + p.i3zz * t28;
+    let t149 = t22 * t143 + t23 * t144 + t24 * t145;
+    let t150 = t26 * t143 + t27 * t144 + t28 * t145;
+    let t151 = t30 * t143 + t31 * t144 + t32 * t145;
+    let t152 = t26 * t146 + t27 * t147 + t28 * t148;
+    let t153 = t30 * t146 + t31 * t147 + t32 * t148;
+    let t154 = t30 * (p.i3xx * t30 + p.i3xy * t31 + p.i3xz * t32)
+        + t31 * (p.i3xy * t30 + p.i3yy * t31 + p.i3yz * t32)
+        + t32 * (p.i3xz * t30 + p.i3yz * t31 + p.i3zz * t32);
+    let t155 = p.m3 * t140;
+    let t156 = p.m3 * t141;
+    let t157 = p.m3 * t142;
+    let t158 = p.m3 * (t140 * t140 + t141 * t141 + t142 * t142);
+    let t159 = t149 - t140 * t155 + t158;
+    let t160 = t150 - t141 * t155;
+    let t161 = t151 - t142 * t155;
+    let t162 = t152 + t158 - t141 * t156;
+    let t163 = t153 - t142 * t156;
+    let t164 = t154 + t158 - t142 * t157;
+    let t165 = t131 + t129 * t142 - t130 * t141;
+    let t166 = t132 + t130 * t140 - t128 * t142;
+    let t167 = t133 + t128 * t141 - t129 * t140;
+    let t168 = t129 * t151;
+    let t169 = t130 * t150;
+    let t170 = t128 * t153;
+    let t171 = p.m3 * t165;
+    let t172 = p.m3 * t166;
+    let t173 = p.m3 * t167;
+    let t174 = p.m3 * (t140 * t165 + t141 * t166 + t142 * t167);
+    let t175 = t41 * t44 - t40 * t45;
+    let t176 = t36 * t45 - t37 * t44;
+    let t177 = t37 * t40 - t36 * t41;
+    let t178 = t128 + dq4 * t36;
+    let t179 = t129 + dq4 * t40;
+    let t180 = t130 + dq4 * t44;
+    let t181 = t131 + dq4 * t175;
+    let t182 = t132 + dq4 * t176;
+    let t183 = t133 + dq4 * t177;
+    let t184 = t44 * t179 - t40 * t180;
+    let t185 = t36 * t180 - t44 * t178;
+    let t186 = t40 * t178 - t36 * t179;
+    let t187 = t177 * t179 - t176 * t180 + t44 * t182 - t40 * t183;
+    let t188 = t175 * t180 - t177 * t178 + t36 * t183 - t44 * t181;
+    let t189 = t176 * t178 - t175 * t179 + t40 * t181 - t36 * t182;
+    let t190 = t37 + p.c4x * t34 + p.c4y * t35 + p.c4z * t36;
+    let t191 = t41 + p.c4x * t38 + p.c4y * t39 + p.c4z * t40;
+    let t192 = t45 + p.c4x * t42 + p.c4y * t43 + p.c4z * t44;
+    let t193 = p.i4xx * t34 + p.i4xy * t35 + p.i4xz * t36;
+    let t194 = p.i4xy * t34 + p.i4yy * t35 + p.i4yz * t36;
+    let t195 = p.i4xz * t34 + p.i4yz * t35 + p.i4zz * t36;
+    let t196 = p.i4xx * t38 + p.i4xy * t39 + p.i4xz * t40;
+    let t197 = p.i4xy * t38 + p.i4yy * t39 + p.i4yz * t40;
+    let t198 = p.i4xz * t38 + p.i4yz * t39 + p.i4zz * t40;
+    let t199 = t34 * t193 + t35 * t194 + t36 * t195;
+    let t200 = t38 * t193 + t39 * t194 + t40 * t195;
+    let t201 = t42 * t193 + t43 * t194 + t44 * t195;
+    let t202 = t38 * t196 + t39 * t197 + t40 * t198;
+    let t203 = t42 * t196 + t43 * t197 + t44 * t198;
+    let t204 = t42 * (p.i4xx * t42 + p.i4xy * t43 + p.i4xz * t44)
+        + t43 * (p.i4xy * t42 + p.i4yy * t43 + p.i4yz * t44)
+        + t44 * (p.i4xz * t42 + p.i4yz * t43 + p.i4zz * t44);
+    let t205 = p.m4 * t190;
+    let t206 = p.m4 * t191;
+    let t207 = p.m4 * t192;
+    let t208 = p.m4 * (t190 * t190 + t191 * t191 + t192 * t192);
+    let t209 = t199 - t190 * t205 + t208;
+    let t210 = t200 - t191 * t205;
+    let t211 = t201 - t192 * t205;
+    let t212 = t202 + t208 - t191 * t206;
+    let t213 = t203 - t192 * t206;
+    let t214 = t204 + t208 - t192 * t207;
+    let t215 = t181 + t179 * t192 - t180 * t191;
+    let t216 = t182 + t180 * t190 - t178 * t192;
+    let t217 = t183 + t178 * t191 - t179 * t190;
+    let t218 = t179 * t201;
+    let t219 = t180 * t200;
+    let t220 = t178 * t203;
+    let t221 = p.m4 * t215;
+    let t222 = p.m4 * t216;
+    let t223 = p.m4 * t217;
+    let t224 = p.m4 * (t190 * t215 + t191 * t216 + t192 * t217);
+    let t225 = t43 * t51 - t39 * t54;
+    let t226 = t35 * t54 - t43 * t48;
+    let t227 = t39 * t48 - t35 * t51;
+    let t228 = t178 + dq5 * t35;
+    let t229 = t179 + dq5 * t39;
+    let t230 = t180 + dq5 * t43;
+    let t231 = t181 + dq5 * t225;
+    let t232 = t182 + dq5 * t226;
+    let t233 = t183 + dq5 * t227;
+    let t234 = t43 * t229 - t39 * t230;
+    let t235 = t35 * t230 - t43 * t228;
+    let t236 = t39 * t228 - t35 * t229;
+    let t237 = t227 * t229 - t226 * t230 + t43 * t232 - t39 * t233;
+    let t238 = t225 * t230 - t227 * t228 + t35 * t233 - t43 * t231;
+    let t239 = t226 * t228 - t225 * t229 + t39 * t231 - t35 * t232;
+    let t240 = t48 + p.c5x * t46 + p.c5y * t47 + p.c5z * t35;
+    let t241 = t51 + p.c5x * t49 + p.c5y * t50 + p.c5z * t39;
+    let t242 = t54 + p.c5x * t52 + p.c5y * t53 + p.c5z * t43;
+    let t243 = p.i5xx * t46 + p.i5xy * t47 + p.i5xz * t35;
+    let t244 = p.i5xy * t46 + p.i5yy * t47 + p.i5yz * t35;
+    let t245 = p.i5xz * t46 + p.i5yz * t47 + p.i5zz * t35;
+    let t246 = p.i5xx * t49 + p.i5xy * t50 + p.i5xz * t39;
+    let t247 = p.i5xy * t49 + p.i5yy * t50 + p.i5yz * t39;
+    let t248 = p.i5xz * t49 + p.i5yz * t50 + p.i5zz * t39;
+    let t249 = t46 * t243 + t47 * t244 + t35 * t245;
+    let t250 = t49 * t243 + t50 * t244 + t39 * t245;
+    let t251 = t52 * t243 + t53 * t244 + t43 * t245;
+    let t252 = t49 * t246 + t50 * t247 + t39 * t248;
+    let t253 = t52 * t246 + t53 * t247 + t43 * t248;
+    let t254 = t52 * (p.i5xx * t52 + p.i5xy * t53 + p.i5xz * t43)
+        + t53 * (p.i5xy * t52 + p.i5yy * t53 + p.i5yz * t43)
+        + t43 * (p.i5xz * t52 + p.i5yz * t53 + p.i5zz * t43);
+    let t255 = p.m5 * t240;
+    let t256 = p.m5 * t241;
+    let t257 = p.m5 * t242;
+    let t258 = p.m5 * (t240 * t240 + t241 * t241 + t242 * t242);
+    let t259 = t249 - t240 * t255 + t258;
+    let t260 = t250 - t241 * t255;
+    let t261 = t251 - t242 * t255;
+    let t262 = t252 + t258 - t241 * t256;
+    let t263 = t253 - t242 * t256;
+    let t264 = t254 + t258 - t242 * t257;
+    let t265 = t231 + t229 * t242 - t230 * t241;
+    let t266 = t232 + t230 * t240 - t228 * t242;
+    let t267 = t233 + t228 * t241 - t229 * t240;
+    let t268 = t229 * t251;
+    let t269 = t230 * t250;
+    let t270 = t228 * t253;
+    let t271 = p.m5 * t265;
+    let t272 = p.m5 * t266;
+    let t273 = p.m5 * t267;
+    let t274 = p.m5 * (t240 * t265 + t241 * t266 + t242 * t267);
+    let t275 = t51 * t63 - t54 * t60;
+    let t276 = t54 * t57 - t48 * t63;
+    let t277 = t48 * t60 - t51 * t57;
+    let t278 = t228 + dq6 * t57;
+    let t279 = t229 + dq6 * t60;
+    let t280 = t230 + dq6 * t63;
+    let t281 = t231 + dq6 * t275;
+    let t282 = t232 + dq6 * t276;
+    let t283 = t233 + dq6 * t277;
+    let t284 = t63 * t279 - t60 * t280;
+    let t285 = t57 * t280 - t63 * t278;
+    let t286 = t60 * t278 - t57 * t279;
+    let t287 = t277 * t279 - t276 * t280 + t63 * t282 - t60 * t283;
+    let t288 = t275 * t280 - t277 * t278 + t57 * t283 - t63 * t281;
+    let t289 = t276 * t278 - t275 * t279 + t60 * t281 - t57 * t282;
+    let t290 = t48 + p.c6x * t55 + p.c6y * t56 + p.c6z * t57;
+    let t291 = t51 + p.c6x * t58 + p.c6y * t59 + p.c6z * t60;
+    let t292 = t54 + p.c6x * t61 + p.c6y * t62 + p.c6z * t63;
+    let t293 = p.i6xx * t55 + p.i6xy * t56 + p.i6xz * t57;
+    let t294 = p.i6xy * t55 + p.i6yy * t56 + p.i6yz * t57;
+    let t295 = p.i6xz * t55 + p.i6yz * t56 + p.i6zz * t57;
+    let t296 = p.i6xx * t58 + p.i6xy * t59 + p.i6xz * t60;
+    let t297 = p.i6xy * t58 + p.i6yy * t59 + p.i6yz * t60;
+    let t298 = p.i6xz * t58 + p.i6yz * t59 + p.i6zz * t60;
+    let t299 = t55 * t293 + t56 * t294 + t57 * t295;
+    let t300 = t58 * t293 + t59 * t294 + t60 * t295;
+    let t301 = t61 * t293 + t62 * t294 + t63 * t295;
+    let t302 = t58 * t296 + t59 * t297 + t60 * t298;
+    let t303 = t61 * t296 + t62 * t297 + t63 * t298;
+    let t304 = t61 * (p.i6xx * t61 + p.i6xy * t62 + p.i6xz * t63)
+        + t62 * (p.i6xy * t61 + p.i6yy * t62 + p.i6yz * t63)
+        + t63 * (p.i6xz * t61 + p.i6yz * t62 + p.i6zz * t63);
+    let t305 = p.m6 * t290;
+    let t306 = p.m6 * t291;
+    let t307 = p.m6 * t292;
+    let t308 = p.m6 * (t290 * t290 + t291 * t291 + t292 * t292);
+    let t309 = t299 - t290 * t305 + t308;
+    let t310 = t300 - t291 * t305;
+    let t311 = t301 - t292 * t305;
+    let t312 = t302 + t308 - t291 * t306;
+    let t313 = t303 - t292 * t306;
+    let t314 = t304 + t308 - t292 * t307;
+    let t315 = t281 + t279 * t292 - t280 * t291;
+    let t316 = t282 + t280 * t290 - t278 * t292;
+    let t317 = t283 + t278 * t291 - t279 * t290;
+    let t318 = t279 * t301;
+    let t319 = t280 * t300;
+    let t320 = t278 * t303;
+    let t321 = p.m6 * t315;
+    let t322 = p.m6 * t316;
+    let t323 = p.m6 * t317;
+    let t324 = p.m6 * (t290 * t315 + t291 * t316 + t292 * t317);
+    let t325 = t71 * t74 - t70 * t75;
+    let t326 = t66 * t75 - t67 * t74;
+    let t327 = t67 * t70 - t66 * t71;
+    let t328 = t278 + dq7 * t66;
+    let t329 = t279 + dq7 * t70;
+    let t330 = t280 + dq7 * t74;
+    let t331 = t281 + dq7 * t325;
+    let t332 = t282 + dq7 * t326;
+    let t333 = t283 + dq7 * t327;
+    let t334 = t74 * t329 - t70 * t330;
+    let t335 = t66 * t330 - t74 * t328;
+    let t336 = t70 * t328 - t66 * t329;
+    let t337 = t327 * t329 - t326 * t330 + t74 * t332 - t70 * t333;
+    let t338 = t325 * t330 - t327 * t328 + t66 * t333 - t74 * t331;
+    let t339 = t326 * t328 - t325 * t329 + t70 * t331 - t66 * t332;
+    let t340 = t67 + p.c7x * t64 + p.c7y * t65 + p.c7z * t66;
+    let t341 = t71 + p.c7x * t68 + p.c7y * t69 + p.c7z * t70;
+    let t342 = t75 + p.c7x * t72 + p.c7y * t73 + p.c7z * t74;
+    let t343 = p.i7xx * t64 + p.i7xy * t65 + p.i7xz * t66;
+    let t344 = p.i7xy * t64 + p.i7yy * t65 + p.i7yz * t66;
+    let t345 = p.i7xz * t64 + p.i7yz * t65 + p.i7zz * t66;
+    let t346 = p.i7xx * t68 + p.i7xy * t69 + p.i7xz * t70;
+    let t347 = p.i7xy * t68 + p.i7yy * t69 + p.i7yz * t70;
+    let t348 = p.i7xz * t68 + p.i7yz * t69 + p.i7zz * t70;
+    let t349 = t64 * t343 + t65 * t344 + t66 * t345;
+    let t350 = t68 * t343 + t69 * t344 + t70 * t345;
+    let t351 = t72 * t343 + t73 * t344 + t74 * t345;
+    let t352 = t68 * t346 + t69 * t347 + t70 * t348;
+    let t353 = t72 * t346 + t73 * t347 + t74 * t348;
+    let t354 = t72 * (p.i7xx * t72 + p.i7xy * t73 + p.i7xz * t74)
+        + t73 * (p.i7xy * t72 + p.i7yy * t73 + p.i7yz * t74)
+        + t74 * (p.i7xz * t72 + p.i7yz * t73 + p.i7zz * t74);
+    let t355 = p.m7 * t340;
+    let t356 = p.m7 * t341;
+    let t357 = p.m7 * t342;
+    let t358 = p.m7 * (t340 * t340 + t341 * t341 + t342 * t342);
+    let t359 = t349 - t340 * t355 + t358;
+    let t360 = t350 - t341 * t355;
+    let t361 = t351 - t342 * t355;
+    let t362 = t352 + t358 - t341 * t356;
+    let t363 = t353 - t342 * t356;
+    let t364 = t354 + t358 - t342 * t357;
+    let t365 = t331 + t329 * t342 - t330 * t341;
+    let t366 = t332 + t330 * t340 - t328 * t342;
+    let t367 = t333 + t328 * t341 - t329 * t340;
+    let t368 = t329 * t351;
+    let t369 = t330 * t350;
+    let t370 = t328 * t353;
+    let t371 = p.m7 * t365;
+    let t372 = p.m7 * t366;
+    let t373 = p.m7 * t367;
+    let t374 = p.m7 * (t340 * t365 + t341 * t366 + t342 * t367);
+    let t375 = 2.0 * t368 - 2.0 * t369 + 2.0 * t374 - 2.0 * t340 * t371;
+    let t376 = t330 * t349 - t328 * t351 + t329 * t353 - t330 * t352 - t341 * t371
+        - t340 * t372;
+    let t377 = t328 * t350 - t329 * t349 + t329 * t354 - t330 * t353 - t342 * t371
+        - t340 * t373;
+    let t378 = 2.0 * t369 - 2.0 * t370 + 2.0 * t374 - 2.0 * t341 * t372;
+    let t379 = t328 * t352 - t329 * t350 + t330 * t351 - t328 * t354 - t342 * t372
+        - t341 * t373;
+    let t380 = 2.0 * t370 - 2.0 * t368 + 2.0 * t374 - 2.0 * t342 * t373;
+    let t381 = t328 * t359 + t329 * t360 + t330 * t361 + t333 * t356 - t332 * t357;
+    let t382 = t328 * t360 + t329 * t362 + t330 * t363 + t331 * t357 - t333 * t355;
+    let t383 = t328 * t361 + t329 * t363 + t330 * t364 + t332 * t355 - t331 * t356;
+    let t384 = p.m7 * t331 - t330 * t356 + t329 * t357;
+    let t385 = p.m7 * t332 - t328 * t357 + t330 * t355;
+    let t386 = p.m7 * t333 - t329 * t355 + t328 * t356;
+    let t387 = t66 * t359 + t70 * t360 + t74 * t361 + t327 * t356 - t326 * t357;
+    let t388 = t66 * t360 + t70 * t362 + t74 * t363 + t325 * t357 - t327 * t355;
+    let t389 = t66 * t361 + t70 * t363 + t74 * t364 + t326 * t355 - t325 * t356;
+    let t390 = p.m7 * t325 - t74 * t356 + t70 * t357;
+    let t391 = p.m7 * t326 - t66 * t357 + t74 * t355;
+    let t392 = p.m7 * t327 - t70 * t355 + t66 * t356;
+    let t393 = t66 * t375;
+    let t394 = t70 * t376;
+    let t395 = t74 * t377;
+    let t396 = t66 * t376;
+    let t397 = t70 * t378;
+    let t398 = t74 * t379;
+    let t399 = t66 * t377;
+    let t400 = t70 * t379;
+    let t401 = t74 * t380;
+    let t402 = t327 * t372;
+    let t403 = t326 * t373;
+    let t404 = t325 * t373;
+    let t405 = t327 * t371;
+    let t406 = t326 * t371;
+    let t407 = t325 * t372;
+    let t408 = t74 * t372;
+    let t409 = t70 * t373;
+    let t410 = t66 * t373;
+    let t411 = t74 * t371;
+    let t412 = t70 * t371;
+    let t413 = t66 * t372;
+    let t414 = t70 * t383;
+    let t415 = t74 * t382;
+    let t416 = t74 * t381;
+    let t417 = t66 * t383;
+    let t418 = t66 * t382;
+    let t419 = t70 * t381;
+    let t420 = t326 * t386;
+    let t421 = t327 * t385;
+    let t422 = t327 * t384;
+    let t423 = t325 * t386;
+    let t424 = t325 * t385;
+    let t425 = t326 * t384;
+    let t426 = t70 * t386;
+    let t427 = t74 * t385;
+    let t428 = t74 * t384;
+    let t429 = t66 * t386;
+    let t430 = t66 * t385;
+    let t431 = t70 * t384;
+    let t432 = t334 * t359 + t335 * t360 + t336 * t361 + t339 * t356 - t338 * t357
+        + 0.5 * t393 + 0.5 * t394 + 0.5 * t395 + 0.5 * t402 - 0.5 * t403 + 0.5 * t414
+        - 0.5 * t415 + 0.5 * t420 - 0.5 * t421;
+    let t433 = t334 * t360 + t335 * t362 + t336 * t363 + t337 * t357 - t339 * t355
+        + 0.5 * t396 + 0.5 * t397 + 0.5 * t398 + 0.5 * t404 - 0.5 * t405 + 0.5 * t416
+        - 0.5 * t417 + 0.5 * t422 - 0.5 * t423;
+    let t434 = t334 * t361 + t335 * t363 + t336 * t364 + t338 * t355 - t337 * t356
+        + 0.5 * t399 + 0.5 * t400 + 0.5 * t401 + 0.5 * t406 - 0.5 * t407 + 0.5 * t418
+        - 0.5 * t419 + 0.5 * t424 - 0.5 * t425;
+    let t435 = p.m7 * t337 - t336 * t356 + t335 * t357 - 0.5 * t408 + 0.5 * t409
+        + 0.5 * t426 - 0.5 * t427;
+    let t436 = p.m7 * t338 - t334 * t357 + t336 * t355 - 0.5 * t410 + 0.5 * t411
+        + 0.5 * t428 - 0.5 * t429;
+    let t437 = p.m7 * t339 - t335 * t355 + t334 * t356 - 0.5 * t412 + 0.5 * t413
+        + 0.5 * t430 - 0.5 * t431;
+    let t438 = 0.5 * t393 + 0.5 * t394 + 0.5 * t395 + 0.5 * t402 - 0.5 * t403
+        - 0.5 * t414 + 0.5 * t415 - 0.5 * t420 + 0.5 * t421;
+    let t439 = 0.5 * t396 + 0.5 * t397 + 0.5 * t398 + 0.5 * t404 - 0.5 * t405
+        - 0.5 * t416 + 0.5 * t417 - 0.5 * t422 + 0.5 * t423;
+    let t440 = 0.5 * t399 + 0.5 * t400 + 0.5 * t401 + 0.5 * t406 - 0.5 * t407
+        - 0.5 * t418 + 0.5 * t419 - 0.5 * t424 + 0.5 * t425;
+    let t441 = 0.5 * t409 - 0.5 * t408 - 0.5 * t426 + 0.5 * t427;
+    let t442 = 0.5 * t411 - 0.5 * t410 - 0.5 * t428 + 0.5 * t429;
+    let t443 = 0.5 * t413 - 0.5 * t412 - 0.5 * t430 + 0.5 * t431;
+    let t444 = p.m6 + p.m7;
+    let t445 = t305 + t355;
+    let t446 = t306 + t356;
+    let t447 = t307 + t357;
+    let t448 = t309 + t359;
+    let t449 = t310 + t360;
+    let t450 = t311 + t361;
+    let t451 = t312 + t362;
+    let t452 = t313 + t363;
+    let t453 = t314 + t364;
+    let t454 = t321 + t371;
+    let t455 = t322 + t372;
+    let t456 = t323 + t373;
+    let t457 = (2.0 * t318 - 2.0 * t319 + 2.0 * t324 - 2.0 * t290 * t321) + t375;
+    let t458 = (t280 * t299 - t278 * t301 + t279 * t303 - t280 * t302 - t291 * t321
+        - t290 * t322) + t376;
+    let t459 = (t278 * t300 - t279 * t299 + t279 * t304 - t280 * t303 - t292 * t321
+        - t290 * t323) + t377;
+    let t460 = (2.0 * t319 - 2.0 * t320 + 2.0 * t324 - 2.0 * t291 * t322) + t378;
+    let t461 = (t278 * t302 - t279 * t300 + t280 * t301 - t278 * t304 - t292 * t322
+        - t291 * t323) + t379;
+    let t462 = (2.0 * t320 - 2.0 * t318 + 2.0 * t324 - 2.0 * t292 * t323) + t380;
+    let t463 = (t278 * t309 + t279 * t310 + t280 * t311 + t283 * t306 - t282 * t307)
+        + t381;
+    let t464 = (t278 * t310 + t279 * t312 + t280 * t313 + t281 * t307 - t283 * t305)
+        + t382;
+    let t465 = (t278 * t311 + t279 * t313 + t280 * t314 + t282 * t305 - t281 * t306)
+        + t383;
+    let t466 = (p.m6 * t281 - t280 * t306 + t279 * t307) + t384;
+    let t467 = (p.m6 * t282 - t278 * t307 + t280 * t305) + t385;
+    let t468 = (p.m6 * t283 - t279 * t305 + t278 * t306) + t386;
+    let t469 = t57 * t448 + t60 * t449 + t63 * t450 + t277 * t446 - t276 * t447;
+    let t470 = t57 * t449 + t60 * t451 + t63 * t452 + t275 * t447 - t277 * t445;
+    let t471 = t57 * t450 + t60 * t452 + t63 * t453 + t276 * t445 - t275 * t446;
+    let t472 = t275 * t444 - t63 * t446 + t60 * t447;
+    let t473 = t276 * t444 - t57 * t447 + t63 * t445;
+    let t474 = t277 * t444 - t60 * t445 + t57 * t446;
+    let t475 = t57 * t457;
+    let t476 = t60 * t458;
+    let t477 = t63 * t459;
+    let t478 = t57 * t458;
+    let t479 = t60 * t460;
+    let t480 = t63 * t461;
+    let t481 = t57 * t459;
+    let t482 = t60 * t461;
+    let t483 = t63 * t462;
+    let t484 = t277 * t455;
+    let t485 = t276 * t456;
+    let t486 = t275 * t456;
+    let t487 = t277 * t454;
+    let t488 = t276 * t454;
+    let t489 = t275 * t455;
+    let t490 = t63 * t455;
+    let t491 = t60 * t456;
+    let t492 = t57 * t456;
+    let t493 = t63 * t454;
+    let t494 = t60 * t454;
+    let t495 = t57 * t455;
+    let t496 = t60 * t465;
+    let t497 = t63 * t464;
+    let t498 = t63 * t463;
+    let t499 = t57 * t465;
+    let t500 = t57 * t464;
+    let t501 = t60 * t463;
+    let t502 = t276 * t468;
+    let t503 = t277 * t467;
+    let t504 = t277 * t466;
+    let t505 = t275 * t468;
+    let t506 = t275 * t467;
+    let t507 = t276 * t466;
+    let t508 = t60 * t468;
+    let t509 = t63 * t467;
+    let t510 = t63 * t466;
+    let t511 = t57 * t468;
+    let t512 = t57 * t467;
+    let t513 = t60 * t466;
+    let t514 = t284 * t448 + t285 * t449 + t286 * t450 + t289 * t446 - t288 * t447
+        + 0.5 * t475 + 0.5 * t476 + 0.5 * t477 + 0.5 * t484 - 0.5 * t485 + 0.5 * t496
+        - 0.5 * t497 + 0.5 * t502 - 0.5 * t503;
+    let t515 = t284 * t449 + t285 * t451 + t286 * t452 + t287 * t447 - t289 * t445
+        + 0.5 * t478 + 0.5 * t479 + 0.5 * t480 + 0.5 * t486 - 0.5 * t487 + 0.5 * t498
+        - 0.5 * t499 + 0.5 * t504 - 0.5 * t505;
+    let t516 = t284 * t450 + t285 * t452 + t286 * t453 + t288 * t445 - t287 * t446
+        + 0.5 * t481 + 0.5 * t482 + 0.5 * t483 + 0.5 * t488 - 0.5 * t489 + 0.5 * t500
+        - 0.5 * t501 + 0.5 * t506 - 0.5 * t507;
+    let t517 = t287 * t444 - t286 * t446 + t285 * t447 - 0.5 * t490 + 0.5 * t491
+        + 0.5 * t508 - 0.5 * t509;
+    let t518 = t288 * t444 - t284 * t447 + t286 * t445 - 0.5 * t492 + 0.5 * t493
+        + 0.5 * t510 - 0.5 * t511;
+    let t519 = t289 * t444 - t285 * t445 + t284 * t446 - 0.5 * t494 + 0.5 * t495
+        + 0.5 * t512 - 0.5 * t513;
+    let t520 = 0.5 * t475 + 0.5 * t476 + 0.5 * t477 + 0.5 * t484 - 0.5 * t485
+        - 0.5 * t496 + 0.5 * t497 - 0.5 * t502 + 0.5 * t503;
+    let t521 = 0.5 * t478 + 0.5 * t479 + 0.5 * t480 + 0.5 * t486 - 0.5 * t487
+        - 0.5 * t498 + 0.5 * t499 - 0.5 * t504 + 0.5 * t505;
+    let t522 = 0.5 * t481 + 0.5 * t482 + 0.5 * t483 + 0.5 * t488 - 0.5 * t489
+        - 0.5 * t500 + 0.5 * t501 - 0.5 * t506 + 0.5 * t507;
+    let t523 = 0.5 * t491 - 0.5 * t490 - 0.5 * t508 + 0.5 * t509;
+    let t524 = 0.5 * t493 - 0.5 * t492 - 0.5 * t510 + 0.5 * t511;
+    let t525 = 0.5 * t495 - 0.5 * t494 - 0.5 * t512 + 0.5 * t513;
+    let t526 = p.m5 + t444;
+    let t527 = t255 + t445;
+    let t528 = t256 + t446;
+    let t529 = t257 + t447;
+    let t530 = t259 + t448;
+    let t531 = t260 + t449;
+    let t532 = t261 + t450;
+    let t533 = t262 + t451;
+    let t534 = t263 + t452;
+    let t535 = t264 + t453;
+    let t536 = t271 + t454;
+    let t537 = t272 + t455;
+    let t538 = t273 + t456;
+    let t539 = (2.0 * t268 - 2.0 * t269 + 2.0 * t274 - 2.0 * t240 * t271) + t457;
+    let t540 = (t230 * t249 - t228 * t251 + t229 * t253 - t230 * t252 - t241 * t271
+        - t240 * t272) + t458;
+    let t541 = (t228 * t250 - t229 * t249 + t229 * t254 - t230 * t253 - t242 * t271
+        - t240 * t273) + t459;
+    let t542 = (2.0 * t269 - 2.0 * t270 + 2.0 * t274 - 2.0 * t241 * t272) + t460;
+    let t543 = (t228 * t252 - t229 * t250 + t230 * t251 - t228 * t254 - t242 * t272
+        - t241 * t273) + t461;
+    let t544 = (2.0 * t270 - 2.0 * t268 + 2.0 * t274 - 2.0 * t242 * t273) + t462;
+    let t545 = (t228 * t259 + t229 * t260 + t230 * t261 + t233 * t256 - t232 * t257)
+        + t463;
+    let t546 = (t228 * t260 + t229 * t262 + t230 * t263 + t231 * t257 - t233 * t255)
+        + t464;
+    let t547 = (t228 * t261 + t229 * t263 + t230 * t264 + t232 * t255 - t231 * t256)
+        + t465;
+    let t548 = (p.m5 * t231 - t230 * t256 + t229 * t257) + t466;
+    let t549 = (p.m5 * t232 - t228 * t257 + t230 * t255) + t467;
+    let t550 = (p.m5 * t233 - t229 * t255 + t228 * t256) + t468;
+    let t551 = t35 * t530 + t39 * t531 + t43 * t532 + t227 * t528 - t226 * t529;
+    let t552 = t35 * t531 + t39 * t533 + t43 * t534 + t225 * t529 - t227 * t527;
+    let t553 = t35 * t532 + t39 * t534 + t43 * t535 + t226 * t527 - t225 * t528;
+    let t554 = t225 * t526 - t43 * t528 + t39 * t529;
+    let t555 = t226 * t526 - t35 * t529 + t43 * t527;
+    let t556 = t227 * t526 - t39 * t527 + t35 * t528;
+    let t557 = t35 * t539;
+    let t558 = t39 * t540;
+    let t559 = t43 * t541;
+    let t560 = t35 * t540;
+    let t561 = t39 * t542;
+    let t562 = t43 * t543;
+    let t563 = t35 * t541;
+    let t564 = t39 * t543;
+    let t565 = t43 * t544;
+    let t566 = t227 * t537;
+    let t567 = t226 * t538;
+    let t568 = t225 * t538;
+    let t569 = t227 * t536;
+    let t570 = t226 * t536;
+    let t571 = t225 * t537;
+    let t572 = t43 * t537;
+    let t573 = t39 * t538;
+    let t574 = t35 * t538;
+    let t575 = t43 * t536;
+    let t576 = t39 * t536;
+    let t577 = t35 * t537;
+    let t578 = t39 * t547;
+    let t579 = t43 * t546;
+    let t580 = t43 * t545;
+    let t581 = t35 * t547;
+    let t582 = t35 * t546;
+    let t583 = t39 * t545;
+    let t584 = t226 * t550;
+    let t585 = t227 * t549;
+    let t586 = t227 * t548;
+    let t587 = t225 * t550;
+    let t588 = t225 * t549;
+    let t589 = t226 * t548;
+    let t590 = t39 * t550;
+    let t591 = t43 * t549;
+    let t592 = t43 * t548;
+    let t593 = t35 * t550;
+    let t594 = t35 * t549;
+    let t595 = t39 * t548;
+    let t596 = t234 * t530 + t235 * t531 + t236 * t532 + t239 * t528 - t238 * t529
+        + 0.5 * t557 + 0.5 * t558 + 0.5 * t559 + 0.5 * t566 - 0.5 * t567 + 0.5 * t578
+        - 0.5 * t579 + 0.5 * t584 - 0.5 * t585;
+    let t597 = t234 * t531 + t235 * t533 + t236 * t534 + t237 * t529 - t239 * t527
+        + 0.5 * t560 + 0.5 * t561 + 0.5 * t562 + 0.5 * t568 - 0.5 * t569 + 0.5 * t580
+        - 0.5 * t581 + 0.5 * t586 - 0.5 * t587;
+    let t598 = t234 * t532 + t235 * t534 + t236 * t535 + t238 * t527 - t237 * t528
+        + 0.5 * t563 + 0.5 * t564 + 0.5 * t565 + 0.5 * t570 - 0.5 * t571 + 0.5 * t582
+        - 0.5 * t583 + 0.5 * t588 - 0.5 * t589;
+    let t599 = t237 * t526 - t236 * t528 + t235 * t529 - 0.5 * t572 + 0.5 * t573
+        + 0.5 * t590 - 0.5 * t591;
+    let t600 = t238 * t526 - t234 * t529 + t236 * t527 - 0.5 * t574 + 0.5 * t575
+        + 0.5 * t592 - 0.5 * t593;
+    let t601 = t239 * t526 - t235 * t527 + t234 * t528 - 0.5 * t576 + 0.5 * t577
+        + 0.5 * t594 - 0.5 * t595;
+    let t602 = 0.5 * t557 + 0.5 * t558 + 0.5 * t559 + 0.5 * t566 - 0.5 * t567
+        - 0.5 * t578 + 0.5 * t579 - 0.5 * t584 + 0.5 * t585;
+    let t603 = 0.5 * t560 + 0.5 * t561 + 0.5 * t562 + 0.5 * t568 - 0.5 * t569
+        - 0.5 * t580 + 0.5 * t581 - 0.5 * t586 + 0.5 * t587;
+    let t604 = 0.5 * t563 + 0.5 * t564 + 0.5 * t565 + 0.5 * t570 - 0.5 * t571
+        - 0.5 * t582 + 0.5 * t583 - 0.5 * t588 + 0.5 * t589;
+    let t605 = 0.5 * t573 - 0.5 * t572 - 0.5 * t590 + 0.5 * t591;
+    let t606 = 0.5 * t575 - 0.5 * t574 - 0.5 * t592 + 0.5 * t593;
+    let t607 = 0.5 * t577 - 0.5 * t576 - 0.5 * t594 + 0.5 * t595;
+    let t608 = p.m4 + t526;
+    let t609 = t205 + t527;
+    let t610 = t206 + t528;
+    let t611 = t207 + t529;
+    let t612 = t209 + t530;
+    let t613 = t210 + t531;
+    let t614 = t211 + t532;
+    let t615 = t212 + t533;
+    let t616 = t213 + t534;
+    let t617 = t214 + t535;
+    let t618 = t221 + t536;
+    let t619 = t222 + t537;
+    let t620 = t223 + t538;
+    let t621 = (2.0 * t218 - 2.0 * t219 + 2.0 * t224 - 2.0 * t190 * t221) + t539;
+    let t622 = (t180 * t199 - t178 * t201 + t179 * t203 - t180 * t202 - t191 * t221
+        - t190 * t222) + t540;
+    let t623 = (t178 * t200 - t179 * t199 + t179 * t204 - t180 * t203 - t192 * t221
+        - t190 * t223) + t541;
+    let t624 = (2.0 * t219 - 2.0 * t220 + 2.0 * t224 - 2.0 * t191 * t222) + t542;
+    let t625 = (t178 * t202 - t179 * t200 + t180 * t201 - t178 * t204 - t192 * t222
+        - t191 * t223) + t543;
+    let t626 = (2.0 * t220 - 2.0 * t218 + 2.0 * t224 - 2.0 * t192 * t223) + t544;
+    let t627 = (t178 * t209 + t179 * t210 + t180 * t211 + t183 * t206 - t182 * t207)
+        + t545;
+    let t628 = (t178 * t210 + t179 * t212 + t180 * t213 + t181 * t207 - t183 * t205)
+        + t546;
+    let t629 = (t178 * t211 + t179 * t213 + t180 * t214 + t182 * t205 - t181 * t206)
+        + t547;
+    let t630 = (p.m4 * t181 - t180 * t206 + t179 * t207) + t548;
+    let t631 = (p.m4 * t182 - t178 * t207 + t180 * t205) + t549;
+    let t632 = (p.m4 * t183 - t179 * t205 + t178 * t206) + t550;
+    let t633 = t36 * t612 + t40 * t613 + t44 * t614 + t177 * t610 - t176 * t611;
+    let t634 = t36 * t613 + t40 * t615 + t44 * t616 + t175 * t611 - t177 * t609;
+    let t635 = t36 * t614 + t40 * t616 + t44 * t617 + t176 * t609 - t175 * t610;
+    let t636 = t175 * t608 - t44 * t610 + t40 * t611;
+    let t637 = t176 * t608 - t36 * t611 + t44 * t609;
+    let t638 = t177 * t608 - t40 * t609 + t36 * t610;
+    let t639 = t36 * t621;
+    let t640 = t40 * t622;
+    let t641 = t44 * t623;
+    let t642 = t36 * t622;
+    let t643 = t40 * t624;
+    let t644 = t44 * t625;
+    let t645 = t36 * t623;
+    let t646 = t40 * t625;
+    let t647 = t44 * t626;
+    let t648 = t177 * t619;
+    let t649 = t176 * t620;
+    let t650 = t175 * t620;
+    let t651 = t177 * t618;
+    let t652 = t176 * t618;
+    let t653 = t175 * t619;
+    let t654 = t44 * t619;
+    let t655 = t40 * t620;
+    let t656 = t36 * t620;
+    let t657 = t44 * t618;
+    let t658 = t40 * t618;
+    let t659 = t36 * t619;
+    let t660 = t40 * t629;
+    let t661 = t44 * t628;
+    let t662 = t44 * t627;
+    let t663 = t36 * t629;
+    let t664 = t36 * t628;
+    let t665 = t40 * t627;
+    let t666 = t176 * t632;
+    let t667 = t177 * t631;
+    let t668 = t177 * t630;
+    let t669 = t175 * t632;
+    let t670 = t175 * t631;
+    let t671 = t176 * t630;
+    let t672 = t40 * t632;
+    let t673 = t44 * t631;
+    let t674 = t44 * t630;
+    let t675 = t36 * t632;
+    let t676 = t36 * t631;
+    let t677 = t40 * t630;
+    let t678 = t184 * t612 + t185 * t613 + t186 * t614 + t189 * t610 - t188 * t611
+        + 0.5 * t639 + 0.5 * t640 + 0.5 * t641 + 0.5 * t648 - 0.5 * t649 + 0.5 * t660
+        - 0.5 * t661 + 0.5 * t666 - 0.5 * t667;
+    let t679 = t184 * t613 + t185 * t615 + t186 * t616 + t187 * t611 - t189 * t609
+        + 0.5 * t642 + 0.5 * t643 + 0.5 * t644 + 0.5 * t650 - 0.5 * t651 + 0.5 * t662
+        - 0.5 * t663 + 0.5 * t668 - 0.5 * t669;
+    let t680 = t184 * t614 + t185 * t616 + t186 * t617 + t188 * t609 - t187 * t610
+        + 0.5 * t645 + 0.5 * t646 + 0.5 * t647 + 0.5 * t652 - 0.5 * t653 + 0.5 * t664
+        - 0.5 * t665 + 0.5 * t670 - 0.5 * t671;
+    let t681 = t187 * t608 - t186 * t610 + t185 * t611 - 0.5 * t654 + 0.5 * t655
+        + 0.5 * t672 - 0.5 * t673;
+    let t682 = t188 * t608 - t184 * t611 + t186 * t609 - 0.5 * t656 + 0.5 * t657
+        + 0.5 * t674 - 0.5 * t675;
+    let t683 = 0.5 * t639 + 0.5 * t640 + 0.5 * t641 + 0.5 * t648 - 0.5 * t649
+        - 0.5 * t660 + 0.5 * t661 - 0.5 * t666 + 0.5 * t667;
+    let t684 = 0.5 * t642 + 0.5 * t643 + 0.5 * t644 + 0.5 * t650 - 0.5 * t651
+        - 0.5 * t662 + 0.5 * t663 - 0.5 * t668 + 0.5 * t669;
+    let t685 = 0.5 * t645 + 0.5 * t646 + 0.5 * t647 + 0.5 * t652 - 0.5 * t653
+        - 0.5 * t664 + 0.5 * t665 - 0.5 * t670 + 0.5 * t671;
+    let t686 = 0.5 * t655 - 0.5 * t654 - 0.5 * t672 + 0.5 * t673;
+    let t687 = 0.5 * t657 - 0.5 * t656 - 0.5 * t674 + 0.5 * t675;
+    let t688 = 0.5 * t659 - 0.5 * t658 - 0.5 * t676 + 0.5 * t677;
+    let t689 = p.m3 + t608;
+    let t690 = t155 + t609;
+    let t691 = t156 + t610;
+    let t692 = t157 + t611;
+    let t693 = t159 + t612;
+    let t694 = t160 + t613;
+    let t695 = t161 + t614;
+    let t696 = t162 + t615;
+    let t697 = t163 + t616;
+    let t698 = t164 + t617;
+    let t699 = t171 + t618;
+    let t700 = t172 + t619;
+    let t701 = t173 + t620;
+    let t702 = (2.0 * t168 - 2.0 * t169 + 2.0 * t174 - 2.0 * t140 * t171) + t621;
+    let t703 = (t130 * t149 - t128 * t151 + t129 * t153 - t130 * t152 - t141 * t171
+        - t140 * t172) + t622;
+    let t704 = (t128 * t150 - t129 * t149 + t129 * t154 - t130 * t153 - t142 * t171
+        - t140 * t173) + t623;
+    let t705 = (2.0 * t169 - 2.0 * t170 + 2.0 * t174 - 2.0 * t141 * t172) + t624;
+    let t706 = (t128 * t152 - t129 * t150 + t130 * t151 - t128 * t154 - t142 * t172
+        - t141 * t173) + t625;
+    let t707 = (2.0 * t170 - 2.0 * t168 + 2.0 * t174 - 2.0 * t142 * t173) + t626;
+    let t708 = (t128 * t159 + t129 * t160 + t130 * t161 + t133 * t156 - t132 * t157)
+        + t627;
+    let t709 = (t128 * t160 + t129 * t162 + t130 * t163 + t131 * t157 - t133 * t155)
+        + t628;
+    let t710 = (t128 * t161 + t129 * t163 + t130 * t164 + t132 * t155 - t131 * t156)
+        + t629;
+    let t711 = (p.m3 * t131 - t130 * t156 + t129 * t157) + t630;
+    let t712 = (p.m3 * t132 - t128 * t157 + t130 * t155) + t631;
+    let t713 = (p.m3 * t133 - t129 * t155 + t128 * t156) + t632;
+    let t714 = t24 * t693 + t28 * t694 + t32 * t695 + t127 * t691 - t126 * t692;
+    let t715 = t24 * t694 + t28 * t696 + t32 * t697 + t125 * t692 - t127 * t690;
+    let t716 = t24 * t695 + t28 * t697 + t32 * t698 + t126 * t690 - t125 * t691;
+    let t717 = t125 * t689 - t32 * t691 + t28 * t692;
+    let t718 = t126 * t689 - t24 * t692 + t32 * t690;
+    let t719 = t127 * t689 - t28 * t690 + t24 * t691;
+    let t720 = t24 * t702;
+    let t721 = t28 * t703;
+    let t722 = t32 * t704;
+    let t723 = t24 * t703;
+    let t724 = t28 * t705;
+    let t725 = t32 * t706;
+    let t726 = t24 * t704;
+    let t727 = t28 * t706;
+    let t728 = t32 * t707;
+    let t729 = t127 * t700;
+    let t730 = t126 * t701;
+    let t731 = t125 * t701;
+    let t732 = t127 * t699;
+    let t733 = t126 * t699;
+    let t734 = t125 * t700;
+    let t735 = t32 * t700;
+    let t736 = t28 * t701;
+    let t737 = t24 * t701;
+    let t738 = t32 * t699;
+    let t739 = t28 * t710;
+    let t740 = t32 * t709;
+    let t741 = t32 * t708;
+    let t742 = t24 * t710;
+    let t743 = t24 * t709;
+    let t744 = t28 * t708;
+    let t745 = t126 * t713;
+    let t746 = t127 * t712;
+    let t747 = t127 * t711;
+    let t748 = t125 * t713;
+    let t749 = t125 * t712;
+    let t750 = t126 * t711;
+    let t751 = t28 * t713;
+    let t752 = t32 * t712;
+    let t753 = t32 * t711;
+    let t754 = t24 * t713;
+    let t755 = t134 * t695 + t135 * t697 + t136 * t698 + t138 * t690 - t137 * t691
+        + 0.5 * t726 + 0.5 * t727 + 0.5 * t728 + 0.5 * t733 - 0.5 * t734 + 0.5 * t743
+        - 0.5 * t744 + 0.5 * t749 - 0.5 * t750;
+    let t756 = 0.5 * t720 + 0.5 * t721 + 0.5 * t722 + 0.5 * t729 - 0.5 * t730
+        - 0.5 * t739 + 0.5 * t740 - 0.5 * t745 + 0.5 * t746;
+    let t757 = 0.5 * t723 + 0.5 * t724 + 0.5 * t725 + 0.5 * t731 - 0.5 * t732
+        - 0.5 * t741 + 0.5 * t742 - 0.5 * t747 + 0.5 * t748;
+    let t758 = 0.5 * t726 + 0.5 * t727 + 0.5 * t728 + 0.5 * t733 - 0.5 * t734
+        - 0.5 * t743 + 0.5 * t744 - 0.5 * t749 + 0.5 * t750;
+    let t759 = 0.5 * t736 - 0.5 * t735 - 0.5 * t751 + 0.5 * t752;
+    let t760 = 0.5 * t738 - 0.5 * t737 - 0.5 * t753 + 0.5 * t754;
+    let t761 = p.m2 + t689;
+    let t762 = t105 + t690;
+    let t763 = t106 + t691;
+    let t764 = t107 + t692;
+    let t765 = t110 + t694;
+    let t766 = t111 + t695;
+    let t767 = t113 + t697;
+    let t768 = t114 + t698;
+    let t769 = t123 + t701;
+    let t770 = (dq1 * t99 - t81 * t101 + t82 * t103 - dq1 * t102 - t92 * t121
+        - t91 * t122) + t703;
+    let t771 = (t81 * t111 + t82 * t113 + dq1 * t114 + t84 * t105 - t83 * t106) + t710;
+    let t772 = (t81 * t106 - t82 * t105) + t713;
+    let t773 = t14 * (t109 + t693) + t13 * t765 - t80 * t764;
+    let t774 = t14 * t765 + t13 * (t112 + t696) + t79 * t764;
+    let t775 = t14 * t766 + t13 * t767 + t80 * t762 - t79 * t763;
+    let t776 = t79 * t761 + t13 * t764;
+    let t777 = t80 * t761 - t14 * t764;
+    let t778 = t14
+        * ((t81 * t100 - t82 * t99 + t82 * t104 - dq1 * t103 - t93 * t121 - t91 * t123)
+            + t704);
+    let t779 = t13
+        * ((t81 * t102 - t82 * t100 + dq1 * t101 - t81 * t104 - t93 * t122 - t92 * t123)
+            + t706);
+    let t780 = t80 * (t121 + t699);
+    let t781 = t79 * (t122 + t700);
+    let t782 = t14 * ((t81 * t110 + t82 * t112 + dq1 * t113 + t83 * t107) + t709);
+    let t783 = t13 * ((t81 * t109 + t82 * t110 + dq1 * t111 - t84 * t107) + t708);
+    let t784 = t79 * ((p.m2 * t84 - t81 * t107 + dq1 * t105) + t712);
+    let t785 = t80 * ((p.m2 * t83 - dq1 * t106 + t82 * t107) + t711);
+    let t786 = t85 * t766 + t86 * t767 + t87 * t768 + t89 * t762 - t88 * t763
+        + 0.5 * t778 + 0.5 * t779 + 0.5 * t780 - 0.5 * t781 + 0.5 * t782 - 0.5 * t783
+        + 0.5 * t784 - 0.5 * t785;
+    let t787 = 0.5 * t778 + 0.5 * t779 + 0.5 * t780 - 0.5 * t781 - 0.5 * t782
+        + 0.5 * t783 - 0.5 * t784 + 0.5 * t785;
+    let t788 = (p.i1zz + p.m1 * (t76 * t76 + t77 * t77 + t78 * t78) - t78 * (p.m1 * t78))
+        + t768;
+    let t789 = 0.5
+        * (2.0 * p.m1 * (t76 * (-dq1 * t77) + t77 * (dq1 * t76))
+            + ((2.0 * t120 - 2.0 * t118 + 2.0 * t124 - 2.0 * t93 * t123) + t707));
+    let t790 = t85 * t773 + t86 * t774 + t87 * t775 + t88 * t776 + t89 * t777
+        + t90 * (t14 * t763 - t13 * t762)
+        + t14
+            * (0.5 * t14
+                * ((2.0 * t118 - 2.0 * t119 + 2.0 * t124 - 2.0 * t91 * t121) + t702)
+                + 0.5 * t13 * t770 - 0.5 * t80 * t769 - 0.5 * t13 * t771
+                - 0.5 * t80 * t772)
+        + t13
+            * (0.5 * t14 * t770
+                + 0.5 * t13
+                    * ((2.0 * t119 - 2.0 * t120 + 2.0 * t124 - 2.0 * t92 * t122) + t705)
+                + 0.5 * t79 * t769 + 0.5 * t14 * t771 + 0.5 * t79 * t772)
+        + t79 * (0.5 * t13 * t769 - 0.5 * t13 * t772)
+        + t80 * (0.5 * t14 * t772 - 0.5 * t14 * t769);
+    let t791 = t14
+        * (t134 * t693 + t135 * t694 + t136 * t695 + t139 * t691 - t138 * t692
+            + 0.5 * t720 + 0.5 * t721 + 0.5 * t722 + 0.5 * t729 - 0.5 * t730 + 0.5 * t739
+            - 0.5 * t740 + 0.5 * t745 - 0.5 * t746)
+        + t13
+            * (t134 * t694 + t135 * t696 + t136 * t697 + t137 * t692 - t139 * t690
+                + 0.5 * t723 + 0.5 * t724 + 0.5 * t725 + 0.5 * t731 - 0.5 * t732
+                + 0.5 * t741 - 0.5 * t742 + 0.5 * t747 - 0.5 * t748)
+        + t79
+            * (t137 * t689 - t136 * t691 + t135 * t692 - 0.5 * t735 + 0.5 * t736
+                + 0.5 * t751 - 0.5 * t752)
+        + t80
+            * (t138 * t689 - t134 * t692 + t136 * t690 - 0.5 * t737 + 0.5 * t738
+                + 0.5 * t753 - 0.5 * t754);
+    let t792 = t14 * t678 + t13 * t679 + t79 * t681 + t80 * t682;
+    let t793 = t14 * t596 + t13 * t597 + t79 * t599 + t80 * t600;
+    let t794 = t14 * t514 + t13 * t515 + t79 * t517 + t80 * t518;
+    let t795 = t14 * t432 + t13 * t433 + t79 * t435 + t80 * t436;
+    let t796 = t85 * t714 + t86 * t715 + t87 * t716 + t88 * t717 + t89 * t718
+        + t90 * t719 + t14 * t756 + t13 * t757 + t79 * t759 + t80 * t760;
+    let t797 = t134 * t714 + t135 * t715 + t136 * t716 + t137 * t717 + t138 * t718
+        + t139 * t719 + t24 * t756 + t28 * t757 + t32 * t758 + t125 * t759 + t126 * t760
+        + t127
+            * (0.5 * t24 * t700 - 0.5 * t28 * t699 - 0.5 * t24 * t712
+                + 0.5 * t28 * t711);
+    let t798 = t24 * t678 + t28 * t679 + t32 * t680 + t125 * t681 + t126 * t682
+        + t127
+            * (t189 * t608 - t185 * t609 + t184 * t610 - 0.5 * t658 + 0.5 * t659
+                + 0.5 * t676 - 0.5 * t677);
+    let t799 = t24 * t596 + t28 * t597 + t32 * t598 + t125 * t599 + t126 * t600
+        + t127 * t601;
+    let t800 = t24 * t514 + t28 * t515 + t32 * t516 + t125 * t517 + t126 * t518
+        + t127 * t519;
+    let t801 = t24 * t432 + t28 * t433 + t32 * t434 + t125 * t435 + t126 * t436
+        + t127 * t437;
+    let t802 = t85 * t633 + t86 * t634 + t87 * t635 + t88 * t636 + t89 * t637
+        + t90 * t638 + t14 * t683 + t13 * t684 + t79 * t686 + t80 * t687;
+    let t803 = t134 * t633 + t135 * t634 + t136 * t635 + t137 * t636 + t138 * t637
+        + t139 * t638 + t24 * t683 + t28 * t684 + t32 * t685 + t125 * t686 + t126 * t687
+        + t127 * t688;
+    let t804 = t184 * t633 + t185 * t634 + t186 * t635 + t187 * t636 + t188 * t637
+        + t189 * t638 + t36 * t683 + t40 * t684 + t44 * t685 + t175 * t686 + t176 * t687
+        + t177 * t688;
+    let t805 = t36 * t596 + t40 * t597 + t44 * t598 + t175 * t599 + t176 * t600
+        + t177 * t601;
+    let t806 = t36 * t514 + t40 * t515 + t44 * t516 + t175 * t517 + t176 * t518
+        + t177 * t519;
+    let t807 = t36 * t432 + t40 * t433 + t44 * t434 + t175 * t435 + t176 * t436
+        + t177 * t437;
+    let t808 = t85 * t551 + t86 * t552 + t87 * t553 + t88 * t554 + t89 * t555
+        + t90 * t556 + t14 * t602 + t13 * t603 + t79 * t605 + t80 * t606;
+    let t809 = t134 * t551 + t135 * t552 + t136 * t553 + t137 * t554 + t138 * t555
+        + t139 * t556 + t24 * t602 + t28 * t603 + t32 * t604 + t125 * t605 + t126 * t606
+        + t127 * t607;
+    let t810 = t184 * t551 + t185 * t552 + t186 * t553 + t187 * t554 + t188 * t555
+        + t189 * t556 + t36 * t602 + t40 * t603 + t44 * t604 + t175 * t605 + t176 * t606
+        + t177 * t607;
+    let t811 = t234 * t551 + t235 * t552 + t236 * t553 + t237 * t554 + t238 * t555
+        + t239 * t556 + t35 * t602 + t39 * t603 + t43 * t604 + t225 * t605 + t226 * t606
+        + t227 * t607;
+    let t812 = t35 * t514 + t39 * t515 + t43 * t516 + t225 * t517 + t226 * t518
+        + t227 * t519;
+    let t813 = t35 * t432 + t39 * t433 + t43 * t434 + t225 * t435 + t226 * t436
+        + t227 * t437;
+    let t814 = t85 * t469 + t86 * t470 + t87 * t471 + t88 * t472 + t89 * t473
+        + t90 * t474 + t14 * t520 + t13 * t521 + t79 * t523 + t80 * t524;
+    let t815 = t134 * t469 + t135 * t470 + t136 * t471 + t137 * t472 + t138 * t473
+        + t139 * t474 + t24 * t520 + t28 * t521 + t32 * t522 + t125 * t523 + t126 * t524
+        + t127 * t525;
+    let t816 = t184 * t469 + t185 * t470 + t186 * t471 + t187 * t472 + t188 * t473
+        + t189 * t474 + t36 * t520 + t40 * t521 + t44 * t522 + t175 * t523 + t176 * t524
+        + t177 * t525;
+    let t817 = t234 * t469 + t235 * t470 + t236 * t471 + t237 * t472 + t238 * t473
+        + t239 * t474 + t35 * t520 + t39 * t521 + t43 * t522 + t225 * t523 + t226 * t524
+        + t227 * t525;
+    let t818 = t284 * t469 + t285 * t470 + t286 * t471 + t287 * t472 + t288 * t473
+        + t289 * t474 + t57 * t520 + t60 * t521 + t63 * t522 + t275 * t523 + t276 * t524
+        + t277 * t525;
+    let t819 = t57 * t432 + t60 * t433 + t63 * t434 + t275 * t435 + t276 * t436
+        + t277 * t437;
+    let t820 = t85 * t387 + t86 * t388 + t87 * t389 + t88 * t390 + t89 * t391
+        + t90 * t392 + t14 * t438 + t13 * t439 + t79 * t441 + t80 * t442;
+    let t821 = t134 * t387 + t135 * t388 + t136 * t389 + t137 * t390 + t138 * t391
+        + t139 * t392 + t24 * t438 + t28 * t439 + t32 * t440 + t125 * t441 + t126 * t442
+        + t127 * t443;
+    let t822 = t184 * t387 + t185 * t388 + t186 * t389 + t187 * t390 + t188 * t391
+        + t189 * t392 + t36 * t438 + t40 * t439 + t44 * t440 + t175 * t441 + t176 * t442
+        + t177 * t443;
+    let t823 = t234 * t387 + t235 * t388 + t236 * t389 + t237 * t390 + t238 * t391
+        + t239 * t392 + t35 * t438 + t39 * t439 + t43 * t440 + t225 * t441 + t226 * t442
+        + t227 * t443;
+    let t824 = t284 * t387 + t285 * t388 + t286 * t389 + t287 * t390 + t288 * t391
+        + t289 * t392 + t57 * t438 + t60 * t439 + t63 * t440 + t275 * t441 + t276 * t442
+        + t277 * t443;
+    let t825 = 1.0 / t788;
+    let t826 = t775 * t825;
+    let t827 = t716 * t825;
+    let t828 = t635 * t825;
+    let t829 = t553 * t825;
+    let t830 = t471 * t825;
+    let t831 = t389 * t825;
+    let t832 = t14 * t773 + t13 * t774 + t79 * t776 + t80 * t777 - t788 * t826 * t826;
+    let t833 = 1.0 / t832;
+    let t834 = t833
+        * (t14 * t714 + t13 * t715 + t79 * t717 + t80 * t718 - t788 * t826 * t827);
+    let t835 = t833
+        * (t14 * t633 + t13 * t634 + t79 * t636 + t80 * t637 - t788 * t826 * t828);
+    let t836 = t833
+        * (t14 * t551 + t13 * t552 + t79 * t554 + t80 * t555 - t788 * t826 * t829);
+    let t837 = t833
+        * (t14 * t469 + t13 * t470 + t79 * t472 + t80 * t473 - t788 * t826 * t830);
+    let t838 = t833
+        * (t14 * t387 + t13 * t388 + t79 * t390 + t80 * t391 - t788 * t826 * t831);
+    let t839 = t24 * t714 + t28 * t715 + t32 * t716 + t125 * t717 + t126 * t718
+        + t127 * t719 - t788 * t827 * t827 - t832 * t834 * t834;
+    let t840 = 1.0 / t839;
+    let t841 = t840
+        * (t24 * t633 + t28 * t634 + t32 * t635 + t125 * t636 + t126 * t637 + t127 * t638
+            - t788 * t827 * t828 - t832 * t834 * t835);
+    let t842 = t840
+        * (t24 * t551 + t28 * t552 + t32 * t553 + t125 * t554 + t126 * t555 + t127 * t556
+            - t788 * t827 * t829 - t832 * t834 * t836);
+    let t843 = t840
+        * (t24 * t469 + t28 * t470 + t32 * t471 + t125 * t472 + t126 * t473 + t127 * t474
+            - t788 * t827 * t830 - t832 * t834 * t837);
+    let t844 = t840
+        * (t24 * t387 + t28 * t388 + t32 * t389 + t125 * t390 + t126 * t391 + t127 * t392
+            - t788 * t827 * t831 - t832 * t834 * t838);
+    let t845 = t36 * t633 + t40 * t634 + t44 * t635 + t175 * t636 + t176 * t637
+        + t177 * t638 - t788 * t828 * t828 - t832 * t835 * t835 - t839 * t841 * t841;
+    let t846 = 1.0 / t845;
+    let t847 = t846
+        * (t36 * t551 + t40 * t552 + t44 * t553 + t175 * t554 + t176 * t555 + t177 * t556
+            - t788 * t828 * t829 - t832 * t835 * t836 - t839 * t841 * t842);
+    let t848 = t846
+        * (t36 * t469 + t40 * t470 + t44 * t471 + t175 * t472 + t176 * t473 + t177 * t474
+            - t788 * t828 * t830 - t832 * t835 * t837 - t839 * t841 * t843);
+    let t849 = t846
+        * (t36 * t387 + t40 * t388 + t44 * t389 + t175 * t390 + t176 * t391 + t177 * t392
+            - t788 * t828 * t831 - t832 * t835 * t838 - t839 * t841 * t844);
+    let t850 = t35 * t551 + t39 * t552 + t43 * t553 + t225 * t554 + t226 * t555
+        + t227 * t556 - t788 * t829 * t829 - t832 * t836 * t836 - t839 * t842 * t842
+        - t845 * t847 * t847;
+    let t851 = 1.0 / t850;
+    let t852 = t851
+        * (t35 * t469 + t39 * t470 + t43 * t471 + t225 * t472 + t226 * t473 + t227 * t474
+            - t788 * t829 * t830 - t832 * t836 * t837 - t839 * t842 * t843
+            - t845 * t847 * t848);
+    let t853 = t851
+        * (t35 * t387 + t39 * t388 + t43 * t389 + t225 * t390 + t226 * t391 + t227 * t392
+            - t788 * t829 * t831 - t832 * t836 * t838 - t839 * t842 * t844
+            - t845 * t847 * t849);
+    let t854 = t57 * t469 + t60 * t470 + t63 * t471 + t275 * t472 + t276 * t473
+        + t277 * t474 - t788 * t830 * t830 - t832 * t837 * t837 - t839 * t843 * t843
+        - t845 * t848 * t848 - t850 * t852 * t852;
+    let t855 = 1.0 / t854;
+    let t856 = t855
+        * (t11 * (p.i7yz - p.m7 * p.c7y * p.c7z) + t12 * (p.i7xz - p.m7 * p.c7x * p.c7z)
+            - t788 * t830 * t831 - t832 * t837 * t838 - t839 * t843 * t844
+            - t845 * t848 * t849 - t850 * t852 * t853);
+    let t857 = 1.0
+        / (p.i7zz + p.m7 * (p.c7y * p.c7y + p.c7x * p.c7x) - t788 * t831 * t831
+            - t832 * t838 * t838 - t839 * t844 * t844 - t845 * t849 * t849
+            - t850 * t853 * t853 - t854 * t856 * t856);
+    let t858 = 1.0 / p.r_weight[0];
+    let t859 = 1.0 / p.r_weight[1];
+    let t860 = 1.0 / p.r_weight[2];
+    let t861 = 1.0 / p.r_weight[3];
+    let t862 = 1.0 / p.r_weight[4];
+    let t863 = 1.0 / p.r_weight[5];
+    let t864 = 1.0 / p.r_weight[6];
+    let t865 = s1_9 - s1_8 * t826;
+    let t866 = s1_10 - s1_8 * t827 - t834 * t865;
+    let t867 = s1_11 - s1_8 * t828 - t835 * t865 - t841 * t866;
+    let t868 = s1_12 - s1_8 * t829 - t836 * t865 - t842 * t866 - t847 * t867;
+    let t869 = s1_13 - s1_8 * t830 - t837 * t865 - t843 * t866 - t848 * t867
+        - t852 * t868;
+    let t870 = t857
+        * (s1_14 - s1_8 * t831 - t838 * t865 - t844 * t866 - t849 * t867 - t853 * t868
+            - t856 * t869);
+    let t871 = t855 * t869 - t856 * t870;
+    let t872 = t851 * t868 - t852 * t871 - t853 * t870;
+    let t873 = t846 * t867 - t847 * t872 - t848 * t871 - t849 * t870;
+    let t874 = t840 * t866 - t841 * t873 - t842 * t872 - t843 * t871 - t844 * t870;
+    let t875 = t833 * t865 - t834 * t874 - t835 * t873 - t836 * t872 - t837 * t871
+        - t838 * t870;
+    let t876 = s1_8 * t825 - t826 * t875 - t827 * t874 - t828 * t873 - t829 * t872
+        - t830 * t871 - t831 * t870;
+    let t877 = s2_9 - s2_8 * t826;
+    let t878 = s2_10 - s2_8 * t827 - t834 * t877;
+    let t879 = s2_11 - s2_8 * t828 - t835 * t877 - t841 * t878;
+    let t880 = s2_12 - s2_8 * t829 - t836 * t877 - t842 * t878 - t847 * t879;
+    let t881 = s2_13 - s2_8 * t830 - t837 * t877 - t843 * t878 - t848 * t879
+        - t852 * t880;
+    let t882 = t857
+        * (s2_14 - s2_8 * t831 - t838 * t877 - t844 * t878 - t849 * t879 - t853 * t880
+            - t856 * t881);
+    let t883 = t855 * t881 - t856 * t882;
+    let t884 = t851 * t880 - t852 * t883 - t853 * t882;
+    let t885 = t846 * t879 - t847 * t884 - t848 * t883 - t849 * t882;
+    let t886 = t840 * t878 - t841 * t885 - t842 * t884 - t843 * t883 - t844 * t882;
+    let t887 = t833 * t877 - t834 * t886 - t835 * t885 - t836 * t884 - t837 * t883
+        - t838 * t882;
+    let t888 = s2_8 * t825 - t826 * t887 - t827 * t886 - t828 * t885 - t829 * t884
+        - t830 * t883 - t831 * t882;
+    let t889 = s3_9 - s3_8 * t826;
+    let t890 = s3_10 - s3_8 * t827 - t834 * t889;
+    let t891 = s3_11 - s3_8 * t828 - t835 * t889 - t841 * t890;
+    let t892 = s3_12 - s3_8 * t829 - t836 * t889 - t842 * t890 - t847 * t891;
+    let t893 = s3_13 - s3_8 * t830 - t837 * t889 - t843 * t890 - t848 * t891
+        - t852 * t892;
+    let t894 = t857
+        * (s3_14 - s3_8 * t831 - t838 * t889 - t844 * t890 - t849 * t891 - t853 * t892
+            - t856 * t893);
+    let t895 = t855 * t893 - t856 * t894;
+    let t896 = t851 * t892 - t852 * t895 - t853 * t894;
+    let t897 = t846 * t891 - t847 * t896 - t848 * t895 - t849 * t894;
+    let t898 = t840 * t890 - t841 * t897 - t842 * t896 - t843 * t895 - t844 * t894;
+    let t899 = t833 * t889 - t834 * t898 - t835 * t897 - t836 * t896 - t837 * t895
+        - t838 * t894;
+    let t900 = s3_8 * t825 - t826 * t899 - t827 * t898 - t828 * t897 - t829 * t896
+        - t830 * t895 - t831 * t894;
+    let t901 = s4_9 - s4_8 * t826;
+    let t902 = s4_10 - s4_8 * t827 - t834 * t901;
+    let t903 = s4_11 - s4_8 * t828 - t835 * t901 - t841 * t902;
+    let t904 = s4_12 - s4_8 * t829 - t836 * t901 - t842 * t902 - t847 * t903;
+    let t905 = s4_13 - s4_8 * t830 - t837 * t901 - t843 * t902 - t848 * t903
+        - t852 * t904;
+    let t906 = t857
+        * (s4_14 - s4_8 * t831 - t838 * t901 - t844 * t902 - t849 * t903 - t853 * t904
+            - t856 * t905);
+    let t907 = t855 * t905 - t856 * t906;
+    let t908 = t851 * t904 - t852 * t907 - t853 * t906;
+    let t909 = t846 * t903 - t847 * t908 - t848 * t907 - t849 * t906;
+    let t910 = t840 * t902 - t841 * t909 - t842 * t908 - t843 * t907 - t844 * t906;
+    let t911 = t833 * t901 - t834 * t910 - t835 * t909 - t836 * t908 - t837 * t907
+        - t838 * t906;
+    let t912 = s4_8 * t825 - t826 * t911 - t827 * t910 - t828 * t909 - t829 * t908
+        - t830 * t907 - t831 * t906;
+    let t913 = s5_9 - s5_8 * t826;
+    let t914 = s5_10 - s5_8 * t827 - t834 * t913;
+    let t915 = s5_11 - s5_8 * t828 - t835 * t913 - t841 * t914;
+    let t916 = s5_12 - s5_8 * t829 - t836 * t913 - t842 * t914 - t847 * t915;
+    let t917 = s5_13 - s5_8 * t830 - t837 * t913 - t843 * t914 - t848 * t915
+        - t852 * t916;
+    let t918 = t857
+        * (s5_14 - s5_8 * t831 - t838 * t913 - t844 * t914 - t849 * t915 - t853 * t916
+            - t856 * t917);
+    let t919 = t855 * t917 - t856 * t918;
+    let t920 = t851 * t916 - t852 * t919 - t853 * t918;
+    let t921 = t846 * t915 - t847 * t920 - t848 * t919 - t849 * t918;
+    let t922 = t840 * t914 - t841 * t921 - t842 * t920 - t843 * t919 - t844 * t918;
+    let t923 = t833 * t913 - t834 * t922 - t835 * t921 - t836 * t920 - t837 * t919
+        - t838 * t918;
+    let t924 = s5_8 * t825 - t826 * t923 - t827 * t922 - t828 * t921 - t829 * t920
+        - t830 * t919 - t831 * t918;
+    let t925 = s6_9 - s6_8 * t826;
+    let t926 = s6_10 - s6_8 * t827 - t834 * t925;
+    let t927 = s6_11 - s6_8 * t828 - t835 * t925 - t841 * t926;
+    let t928 = s6_12 - s6_8 * t829 - t836 * t925 - t842 * t926 - t847 * t927;
+    let t929 = s6_13 - s6_8 * t830 - t837 * t925 - t843 * t926 - t848 * t927
+        - t852 * t928;
+    let t930 = t857
+        * (s6_14 - s6_8 * t831 - t838 * t925 - t844 * t926 - t849 * t927 - t853 * t928
+            - t856 * t929);
+    let t931 = t855 * t929 - t856 * t930;
+    let t932 = t851 * t928 - t852 * t931 - t853 * t930;
+    let t933 = t846 * t927 - t847 * t932 - t848 * t931 - t849 * t930;
+    let t934 = t840 * t926 - t841 * t933 - t842 * t932 - t843 * t931 - t844 * t930;
+    let t935 = t833 * t925 - t834 * t934 - t835 * t933 - t836 * t932 - t837 * t931
+        - t838 * t930;
+    let t936 = s6_8 * t825 - t826 * t935 - t827 * t934 - t828 * t933 - t829 * t932
+        - t830 * t931 - t831 * t930;
+    let t937 = s7_9 - s7_8 * t826;
+    let t938 = s7_10 - s7_8 * t827 - t834 * t937;
+    let t939 = s7_11 - s7_8 * t828 - t835 * t937 - t841 * t938;
+    let t940 = s7_12 - s7_8 * t829 - t836 * t937 - t842 * t938 - t847 * t939;
+    let t941 = s7_13 - s7_8 * t830 - t837 * t937 - t843 * t938 - t848 * t939
+        - t852 * t940;
+    let t942 = t857
+        * (s7_14 - s7_8 * t831 - t838 * t937 - t844 * t938 - t849 * t939 - t853 * t940
+            - t856 * t941);
+    let t943 = t855 * t941 - t856 * t942;
+    let t944 = t851 * t940 - t852 * t943 - t853 * t942;
+    let t945 = t846 * t939 - t847 * t944 - t848 * t943 - t849 * t942;
+    let t946 = t840 * t938 - t841 * t945 - t842 * t944 - t843 * t943 - t844 * t942;
+    let t947 = t833 * t937 - t834 * t946 - t835 * t945 - t836 * t944 - t837 * t943
+        - t838 * t942;
+    let t948 = s7_8 * t825 - t826 * t947 - t827 * t946 - t828 * t945 - t829 * t944
+        - t830 * t943 - t831 * t942;
+    let t949 = s8_9 - s8_8 * t826;
+    let t950 = s8_10 - s8_8 * t827 - t834 * t949;
+    let t951 = s8_11 - s8_8 * t828 - t835 * t949 - t841 * t950;
+    let t952 = s8_12 - s8_8 * t829 - t836 * t949 - t842 * t950 - t847 * t951;
+    let t953 = s8_13 - s8_8 * t830 - t837 * t949 - t843 * t950 - t848 * t951
+        - t852 * t952;
+    let t954 = t857
+        * (s8_14 - s8_8 * t831 - t838 * t949 - t844 * t950 - t849 * t951 - t853 * t952
+            - t856 * t953);
+    let t955 = t855 * t953 - t856 * t954;
+    let t956 = t851 * t952 - t852 * t955 - t853 * t954;
+    let t957 = t846 * t951 - t847 * t956 - t848 * t955 - t849 * t954;
+    let t958 = t840 * t950 - t841 * t957 - t842 * t956 - t843 * t955 - t844 * t954;
+    let t959 = t833 * t949 - t834 * t958 - t835 * t957 - t836 * t956 - t837 * t955
+        - t838 * t954;
+    let t960 = s8_8 * t825 - t826 * t959 - t827 * t958 - t828 * t957 - t829 * t956
+        - t830 * t955 - t831 * t954;
+    let t961 = s9_9 - s8_9 * t826;
+    let t962 = s9_10 - s8_9 * t827 - t834 * t961;
+    let t963 = s9_11 - s8_9 * t828 - t835 * t961 - t841 * t962;
+    let t964 = s9_12 - s8_9 * t829 - t836 * t961 - t842 * t962 - t847 * t963;
+    let t965 = s9_13 - s8_9 * t830 - t837 * t961 - t843 * t962 - t848 * t963
+        - t852 * t964;
+    let t966 = t857
+        * (s9_14 - s8_9 * t831 - t838 * t961 - t844 * t962 - t849 * t963 - t853 * t964
+            - t856 * t965);
+    let t967 = t855 * t965 - t856 * t966;
+    let t968 = t851 * t964 - t852 * t967 - t853 * t966;
+    let t969 = t846 * t963 - t847 * t968 - t848 * t967 - t849 * t966;
+    let t970 = t840 * t962 - t841 * t969 - t842 * t968 - t843 * t967 - t844 * t966;
+    let t971 = t833 * t961 - t834 * t970 - t835 * t969 - t836 * t968 - t837 * t967
+        - t838 * t966;
+    let t972 = s8_9 * t825 - t826 * t971 - t827 * t970 - t828 * t969 - t829 * t968
+        - t830 * t967 - t831 * t966;
+    let t973 = s9_10 - s8_10 * t826;
+    let t974 = s10_10 - s8_10 * t827 - t834 * t973;
+    let t975 = s10_11 - s8_10 * t828 - t835 * t973 - t841 * t974;
+    let t976 = s10_12 - s8_10 * t829 - t836 * t973 - t842 * t974 - t847 * t975;
+    let t977 = s10_13 - s8_10 * t830 - t837 * t973 - t843 * t974 - t848 * t975
+        - t852 * t976;
+    let t978 = t857
+        * (s10_14 - s8_10 * t831 - t838 * t973 - t844 * t974 - t849 * t975 - t853 * t976
+            - t856 * t977);
+    let t979 = t855 * t977 - t856 * t978;
+    let t980 = t851 * t976 - t852 * t979 - t853 * t978;
+    let t981 = t846 * t975 - t847 * t980 - t848 * t979 - t849 * t978;
+    let t982 = t840 * t974 - t841 * t981 - t842 * t980 - t843 * t979 - t844 * t978;
+    let t983 = t833 * t973 - t834 * t982 - t835 * t981 - t836 * t980 - t837 * t979
+        - t838 * t978;
+    let t984 = s8_10 * t825 - t826 * t983 - t827 * t982 - t828 * t981 - t829 * t980
+        - t830 * t979 - t831 * t978;
+    let t985 = s9_11 - s8_11 * t826;
+    let t986 = s10_11 - s8_11 * t827 - t834 * t985;
+    let t987 = s11_11 - s8_11 * t828 - t835 * t985 - t841 * t986;
+    let t988 = s11_12 - s8_11 * t829 - t836 * t985 - t842 * t986 - t847 * t987;
+    let t989 = s11_13 - s8_11 * t830 - t837 * t985 - t843 * t986 - t848 * t987
+        - t852 * t988;
+    let t990 = t857
+        * (s11_14 - s8_11 * t831 - t838 * t985 - t844 * t986 - t849 * t987 - t853 * t988
+            - t856 * t989);
+    let t991 = t855 * t989 - t856 * t990;
+    let t992 = t851 * t988 - t852 * t991 - t853 * t990;
+    let t993 = t846 * t987 - t847 * t992 - t848 * t991 - t849 * t990;
+    let t994 = t840 * t986 - t841 * t993 - t842 * t992 - t843 * t991 - t844 * t990;
+    let t995 = t833 * t985 - t834 * t994 - t835 * t993 - t836 * t992 - t837 * t991
+        - t838 * t990;
+    let t996 = s8_11 * t825 - t826 * t995 - t827 * t994 - t828 * t993 - t829 * t992
+        - t830 * t991 - t831 * t990;
+    let t997 = s9_12 - s8_12 * t826;
+    let t998 = s10_12 - s8_12 * t827 - t834 * t997;
+    let t999 = s11_12 - s8_12 * t828 - t835 * t997 - t841 * t998;
+    let t1000 = s12_12 - s8_12 * t829 - t836 * t997 - t842 * t998 - t847 * t999;
+    let t1001 = s12_13 - s8_12 * t830 - t837 * t997 - t843 * t998 - t848 * t999
+        - t852 * t1000;
+    let t1002 = t857
+        * (s12_14 - s8_12 * t831 - t838 * t997 - t844 * t998 - t849 * t999 - t853 * t1000
+            - t856 * t1001);
+    let t1003 = t855 * t1001 - t856 * t1002;
+    let t1004 = t851 * t1000 - t852 * t1003 - t853 * t1002;
+    let t1005 = t846 * t999 - t847 * t1004 - t848 * t1003 - t849 * t1002;
+    let t1006 = t840 * t998 - t841 * t1005 - t842 * t1004 - t843 * t1003 - t844 * t1002;
+    let t1007 = t833 * t997 - t834 * t1006 - t835 * t1005 - t836 * t1004 - t837 * t1003
+        - t838 * t1002;
+    let t1008 = s8_12 * t825 - t826 * t1007 - t827 * t1006 - t828 * t1005 - t829 * t1004
+        - t830 * t1003 - t831 * t1002;
+    let t1009 = s9_13 - s8_13 * t826;
+    let t1010 = s10_13 - s8_13 * t827 - t834 * t1009;
+    let t1011 = s11_13 - s8_13 * t828 - t835 * t1009 - t841 * t1010;
+    let t1012 = s12_13 - s8_13 * t829 - t836 * t1009 - t842 * t1010 - t847 * t1011;
+    let t1013 = s13_13 - s8_13 * t830 - t837 * t1009 - t843 * t1010 - t848 * t1011
+        - t852 * t1012;
+    let t1014 = t857
+        * (s13_14 - s8_13 * t831 - t838 * t1009 - t844 * t1010 - t849 * t1011
+            - t853 * t1012 - t856 * t1013);
+    let t1015 = t855 * t1013 - t856 * t1014;
+    let t1016 = t851 * t1012 - t852 * t1015 - t853 * t1014;
+    let t1017 = t846 * t1011 - t847 * t1016 - t848 * t1015 - t849 * t1014;
+    let t1018 = t840 * t1010 - t841 * t1017 - t842 * t1016 - t843 * t1015 - t844 * t1014;
+    let t1019 = t833 * t1009 - t834 * t1018 - t835 * t1017 - t836 * t1016 - t837 * t1015
+        - t838 * t1014;
+    let t1020 = s8_13 * t825 - t826 * t1019 - t827 * t1018 - t828 * t1017 - t829 * t1016
+        - t830 * t1015 - t831 * t1014;
+    let t1021 = s9_14 - s8_14 * t826;
+    let t1022 = s10_14 - s8_14 * t827 - t834 * t1021;
+    let t1023 = s11_14 - s8_14 * t828 - t835 * t1021 - t841 * t1022;
+    let t1024 = s12_14 - s8_14 * t829 - t836 * t1021 - t842 * t1022 - t847 * t1023;
+    let t1025 = s13_14 - s8_14 * t830 - t837 * t1021 - t843 * t1022 - t848 * t1023
+        - t852 * t1024;
+    let t1026 = t857
+        * (s14_14 - s8_14 * t831 - t838 * t1021 - t844 * t1022 - t849 * t1023
+            - t853 * t1024 - t856 * t1025);
+    let t1027 = t855 * t1025 - t856 * t1026;
+    let t1028 = t851 * t1024 - t852 * t1027 - t853 * t1026;
+    let t1029 = t846 * t1023 - t847 * t1028 - t848 * t1027 - t849 * t1026;
+    let t1030 = t840 * t1022 - t841 * t1029 - t842 * t1028 - t843 * t1027 - t844 * t1026;
+    let t1031 = t833 * t1021 - t834 * t1030 - t835 * t1029 - t836 * t1028 - t837 * t1027
+        - t838 * t1026;
+    let t1032 = s8_14 * t825 - t826 * t1031 - t827 * t1030 - t828 * t1029 - t829 * t1028
+        - t830 * t1027 - t831 * t1026;
     [
-        t1329 * t1347 * t1347 - p.q_weight[0] + t1330 * t1346 * t1346
-            + t1331 * t1345 * t1345 + t1332 * t1344 * t1344 + t1333 * t1343 * t1343
-            + t1334 * t1342 * t1342 + t1335 * t1341 * t1341,
-        t1329 * t1347 * t1359 + t1330 * t1346 * t1358 + t1331 * t1345 * t1357
-            + t1332 * t1344 * t1356 + t1333 * t1343 * t1355 + t1334 * t1342 * t1354
-            + t1335 * t1341 * t1353,
-        t1329 * t1347 * t1371 + t1330 * t1346 * t1370 + t1331 * t1345 * t1369
-            + t1332 * t1344 * t1368 + t1333 * t1343 * t1367 + t1334 * t1342 * t1366
-            + t1335 * t1341 * t1365,
-        t1329 * t1347 * t1383 + t1330 * t1346 * t1382 + t1331 * t1345 * t1381
-            + t1332 * t1344 * t1380 + t1333 * t1343 * t1379 + t1334 * t1342 * t1378
-            + t1335 * t1341 * t1377,
-        t1329 * t1347 * t1395 + t1330 * t1346 * t1394 + t1331 * t1345 * t1393
-            + t1332 * t1344 * t1392 + t1333 * t1343 * t1391 + t1334 * t1342 * t1390
-            + t1335 * t1341 * t1389,
-        t1329 * t1347 * t1407 + t1330 * t1346 * t1406 + t1331 * t1345 * t1405
-            + t1332 * t1344 * t1404 + t1333 * t1343 * t1403 + t1334 * t1342 * t1402
-            + t1335 * t1341 * t1401,
-        t1329 * t1347 * t1419 + t1330 * t1346 * t1418 + t1331 * t1345 * t1417
-            + t1332 * t1344 * t1416 + t1333 * t1343 * t1415 + t1334 * t1342 * t1414
-            + t1335 * t1341 * t1413,
-        t1127 * t1347 - s1_1 + t1155 * t1346 + t1182 * t1345 + t1208 * t1344
-            + t1233 * t1343 + t1257 * t1342 + t1279 * t1341 + t1329 * t1347 * t1431
-            + t1330 * t1346 * t1430 + t1331 * t1345 * t1429 + t1332 * t1344 * t1428
-            + t1333 * t1343 * t1427 + t1334 * t1342 * t1426 + t1335 * t1341 * t1425,
-        t1133 * t1347 - s1_2 + t1161 * t1346 + t1187 * t1345 + t1213 * t1344
-            + t1238 * t1343 + t1262 * t1342 + t1284 * t1341 + t1329 * t1347 * t1443
-            + t1330 * t1346 * t1442 + t1331 * t1345 * t1441 + t1332 * t1344 * t1440
-            + t1333 * t1343 * t1439 + t1334 * t1342 * t1438 + t1335 * t1341 * t1437,
-        t1139 * t1347 - s1_3 + t1166 * t1346 + t1192 * t1345 + t1217 * t1344
-            + t1242 * t1343 + t1266 * t1342 + t1288 * t1341 + t1329 * t1347 * t1455
-            + t1330 * t1346 * t1454 + t1331 * t1345 * t1453 + t1332 * t1344 * t1452
-            + t1333 * t1343 * t1451 + t1334 * t1342 * t1450 + t1335 * t1341 * t1449,
-        t1143 * t1347 - s1_4 + t1170 * t1346 + t1196 * t1345 + t1221 * t1344
-            + t1245 * t1343 + t1269 * t1342 + t1291 * t1341 + t1329 * t1347 * t1467
-            + t1330 * t1346 * t1466 + t1331 * t1345 * t1465 + t1332 * t1344 * t1464
-            + t1333 * t1343 * t1463 + t1334 * t1342 * t1462 + t1335 * t1341 * t1461,
-        t1146 * t1347 - s1_5 + t1173 * t1346 + t1199 * t1345 + t1224 * t1344
-            + t1248 * t1343 + t1271 * t1342 + t1293 * t1341 + t1329 * t1347 * t1479
-            + t1330 * t1346 * t1478 + t1331 * t1345 * t1477 + t1332 * t1344 * t1476
-            + t1333 * t1343 * t1475 + t1334 * t1342 * t1474 + t1335 * t1341 * t1473,
-        t1148 * t1347 - s1_6 + t1175 * t1346 + t1201 * t1345 + t1226 * t1344
-            + t1250 * t1343 + dq7 * t1272 * t1342 + t1294 * t1341 + t1329 * t1347 * t1491
-            + t1330 * t1346 * t1490 + t1331 * t1345 * t1489 + t1332 * t1344 * t1488
-            + t1333 * t1343 * t1487 + t1334 * t1342 * t1486 + t1335 * t1341 * t1485,
-        t1149 * t1347 - s1_7 + t1176 * t1346 + t1202 * t1345 + t1227 * t1344
-            + t1251 * t1343 + t1273 * t1342 + t1329 * t1347 * t1503
-            + t1330 * t1346 * t1502 + t1331 * t1345 * t1501 + t1332 * t1344 * t1500
-            + t1333 * t1343 * t1499 + t1334 * t1342 * t1498 + t1335 * t1341 * t1497,
-        t1329 * t1359 * t1359 - p.q_weight[1] + t1330 * t1358 * t1358
-            + t1331 * t1357 * t1357 + t1332 * t1356 * t1356 + t1333 * t1355 * t1355
-            + t1334 * t1354 * t1354 + t1335 * t1353 * t1353,
-        t1329 * t1359 * t1371 + t1330 * t1358 * t1370 + t1331 * t1357 * t1369
-            + t1332 * t1356 * t1368 + t1333 * t1355 * t1367 + t1334 * t1354 * t1366
-            + t1335 * t1353 * t1365,
-        t1329 * t1359 * t1383 + t1330 * t1358 * t1382 + t1331 * t1357 * t1381
-            + t1332 * t1356 * t1380 + t1333 * t1355 * t1379 + t1334 * t1354 * t1378
-            + t1335 * t1353 * t1377,
-        t1329 * t1359 * t1395 + t1330 * t1358 * t1394 + t1331 * t1357 * t1393
-            + t1332 * t1356 * t1392 + t1333 * t1355 * t1391 + t1334 * t1354 * t1390
-            + t1335 * t1353 * t1389,
-        t1329 * t1359 * t1407 + t1330 * t1358 * t1406 + t1331 * t1357 * t1405
-            + t1332 * t1356 * t1404 + t1333 * t1355 * t1403 + t1334 * t1354 * t1402
-            + t1335 * t1353 * t1401,
-        t1329 * t1359 * t1419 + t1330 * t1358 * t1418 + t1331 * t1357 * t1417
-            + t1332 * t1356 * t1416 + t1333 * t1355 * t1415 + t1334 * t1354 * t1414
-            + t1335 * t1353 * t1413,
-        t1127 * t1359 - s1_2 + t1155 * t1358 + t1182 * t1357 + t1208 * t1356
-            + t1233 * t1355 + t1257 * t1354 + t1279 * t1353 + t1329 * t1359 * t1431
-            + t1330 * t1358 * t1430 + t1331 * t1357 * t1429 + t1332 * t1356 * t1428
-            + t1333 * t1355 * t1427 + t1334 * t1354 * t1426 + t1335 * t1353 * t1425,
-        t1133 * t1359 - s2_2 + t1161 * t1358 + t1187 * t1357 + t1213 * t1356
-            + t1238 * t1355 + t1262 * t1354 + t1284 * t1353 + t1329 * t1359 * t1443
-            + t1330 * t1358 * t1442 + t1331 * t1357 * t1441 + t1332 * t1356 * t1440
-            + t1333 * t1355 * t1439 + t1334 * t1354 * t1438 + t1335 * t1353 * t1437,
-        t1139 * t1359 - s2_3 + t1166 * t1358 + t1192 * t1357 + t1217 * t1356
-            + t1242 * t1355 + t1266 * t1354 + t1288 * t1353 + t1329 * t1359 * t1455
-            + t1330 * t1358 * t1454 + t1331 * t1357 * t1453 + t1332 * t1356 * t1452
-            + t1333 * t1355 * t1451 + t1334 * t1354 * t1450 + t1335 * t1353 * t1449,
-        t1143 * t1359 - s2_4 + t1170 * t1358 + t1196 * t1357 + t1221 * t1356
-            + t1245 * t1355 + t1269 * t1354 + t1291 * t1353 + t1329 * t1359 * t1467
-            + t1330 * t1358 * t1466 + t1331 * t1357 * t1465 + t1332 * t1356 * t1464
-            + t1333 * t1355 * t1463 + t1334 * t1354 * t1462 + t1335 * t1353 * t1461,
-        t1146 * t1359 - s2_5 + t1173 * t1358 + t1199 * t1357 + t1224 * t1356
-            + t1248 * t1355 + t1271 * t1354 + t1293 * t1353 + t1329 * t1359 * t1479
-            + t1330 * t1358 * t1478 + t1331 * t1357 * t1477 + t1332 * t1356 * t1476
-            + t1333 * t1355 * t1475 + t1334 * t1354 * t1474 + t1335 * t1353 * t1473,
-        t1148 * t1359 - s2_6 + t1175 * t1358 + t1201 * t1357 + t1226 * t1356
-            + t1250 * t1355 + dq7 * t1272 * t1354 + t1294 * t1353 + t1329 * t1359 * t1491
-            + t1330 * t1358 * t1490 + t1331 * t1357 * t1489 + t1332 * t1356 * t1488
-            + t1333 * t1355 * t1487 + t1334 * t1354 * t1486 + t1335 * t1353 * t1485,
-        t1149 * t1359 - s2_7 + t1176 * t1358 + t1202 * t1357 + t1227 * t1356
-            + t1251 * t1355 + t1273 * t1354 + t1329 * t1359 * t1503
-            + t1330 * t1358 * t1502 + t1331 * t1357 * t1501 + t1332 * t1356 * t1500
-            + t1333 * t1355 * t1499 + t1334 * t1354 * t1498 + t1335 * t1353 * t1497,
-        t1329 * t1371 * t1371 - p.q_weight[2] + t1330 * t1370 * t1370
-            + t1331 * t1369 * t1369 + t1332 * t1368 * t1368 + t1333 * t1367 * t1367
-            + t1334 * t1366 * t1366 + t1335 * t1365 * t1365,
-        t1329 * t1371 * t1383 + t1330 * t1370 * t1382 + t1331 * t1369 * t1381
-            + t1332 * t1368 * t1380 + t1333 * t1367 * t1379 + t1334 * t1366 * t1378
-            + t1335 * t1365 * t1377,
-        t1329 * t1371 * t1395 + t1330 * t1370 * t1394 + t1331 * t1369 * t1393
-            + t1332 * t1368 * t1392 + t1333 * t1367 * t1391 + t1334 * t1366 * t1390
-            + t1335 * t1365 * t1389,
-        t1329 * t1371 * t1407 + t1330 * t1370 * t1406 + t1331 * t1369 * t1405
-            + t1332 * t1368 * t1404 + t1333 * t1367 * t1403 + t1334 * t1366 * t1402
-            + t1335 * t1365 * t1401,
-        t1329 * t1371 * t1419 + t1330 * t1370 * t1418 + t1331 * t1369 * t1417
-            + t1332 * t1368 * t1416 + t1333 * t1367 * t1415 + t1334 * t1366 * t1414
-            + t1335 * t1365 * t1413,
-        t1127 * t1371 - s1_3 + t1155 * t1370 + t1182 * t1369 + t1208 * t1368
-            + t1233 * t1367 + t1257 * t1366 + t1279 * t1365 + t1329 * t1371 * t1431
-            + t1330 * t1370 * t1430 + t1331 * t1369 * t1429 + t1332 * t1368 * t1428
-            + t1333 * t1367 * t1427 + t1334 * t1366 * t1426 + t1335 * t1365 * t1425,
-        t1133 * t1371 - s2_3 + t1161 * t1370 + t1187 * t1369 + t1213 * t1368
-            + t1238 * t1367 + t1262 * t1366 + t1284 * t1365 + t1329 * t1371 * t1443
-            + t1330 * t1370 * t1442 + t1331 * t1369 * t1441 + t1332 * t1368 * t1440
-            + t1333 * t1367 * t1439 + t1334 * t1366 * t1438 + t1335 * t1365 * t1437,
-        t1139 * t1371 - s3_3 + t1166 * t1370 + t1192 * t1369 + t1217 * t1368
-            + t1242 * t1367 + t1266 * t1366 + t1288 * t1365 + t1329 * t1371 * t1455
-            + t1330 * t1370 * t1454 + t1331 * t1369 * t1453 + t1332 * t1368 * t1452
-            + t1333 * t1367 * t1451 + t1334 * t1366 * t1450 + t1335 * t1365 * t1449,
-        t1143 * t1371 - s3_4 + t1170 * t1370 + t1196 * t1369 + t1221 * t1368
-            + t1245 * t1367 + t1269 * t1366 + t1291 * t1365 + t1329 * t1371 * t1467
-            + t1330 * t1370 * t1466 + t1331 * t1369 * t1465 + t1332 * t1368 * t1464
-            + t1333 * t1367 * t1463 + t1334 * t1366 * t1462 + t1335 * t1365 * t1461,
-        t1146 * t1371 - s3_5 + t1173 * t1370 + t1199 * t1369 + t1224 * t1368
-            + t1248 * t1367 + t1271 * t1366 + t1293 * t1365 + t1329 * t1371 * t1479
-            + t1330 * t1370 * t1478 + t1331 * t1369 * t1477 + t1332 * t1368 * t1476
-            + t1333 * t1367 * t1475 + t1334 * t1366 * t1474 + t1335 * t1365 * t1473,
-        t1148 * t1371 - s3_6 + t1175 * t1370 + t1201 * t1369 + t1226 * t1368
-            + t1250 * t1367 + dq7 * t1272 * t1366 + t1294 * t1365 + t1329 * t1371 * t1491
-            + t1330 * t1370 * t1490 + t1331 * t1369 * t1489 + t1332 * t1368 * t1488
-            + t1333 * t1367 * t1487 + t1334 * t1366 * t1486 + t1335 * t1365 * t1485,
-        t1149 * t1371 - s3_7 + t1176 * t1370 + t1202 * t1369 + t1227 * t1368
-            + t1251 * t1367 + t1273 * t1366 + t1329 * t1371 * t1503
-            + t1330 * t1370 * t1502 + t1331 * t1369 * t1501 + t1332 * t1368 * t1500
-            + t1333 * t1367 * t1499 + t1334 * t1366 * t1498 + t1335 * t1365 * t1497,
-        t1329 * t1383 * t1383 - p.q_weight[3] + t1330 * t1382 * t1382
-            + t1331 * t1381 * t1381 + t1332 * t1380 * t1380 + t1333 * t1379 * t1379
-            + t1334 * t1378 * t1378 + t1335 * t1377 * t1377,
-        t1329 * t1383 * t1395 + t1330 * t1382 * t1394 + t1331 * t1381 * t1393
-            + t1332 * t1380 * t1392 + t1333 * t1379 * t1391 + t1334 * t1378 * t1390
-            + t1335 * t1377 * t1389,
-        t1329 * t1383 * t1407 + t1330 * t1382 * t1406 + t1331 * t1381 * t1405
-            + t1332 * t1380 * t1404 + t1333 * t1379 * t1403 + t1334 * t1378 * t1402
-            + t1335 * t1377 * t1401,
-        t1329 * t1383 * t1419 + t1330 * t1382 * t1418 + t1331 * t1381 * t1417
-            + t1332 * t1380 * t1416 + t1333 * t1379 * t1415 + t1334 * t1378 * t1414
-            + t1335 * t1377 * t1413,
-        t1127 * t1383 - s1_4 + t1155 * t1382 + t1182 * t1381 + t1208 * t1380
-            + t1233 * t1379 + t1257 * t1378 + t1279 * t1377 + t1329 * t1383 * t1431
-            + t1330 * t1382 * t1430 + t1331 * t1381 * t1429 + t1332 * t1380 * t1428
-            + t1333 * t1379 * t1427 + t1334 * t1378 * t1426 + t1335 * t1377 * t1425,
-        t1133 * t1383 - s2_4 + t1161 * t1382 + t1187 * t1381 + t1213 * t1380
-            + t1238 * t1379 + t1262 * t1378 + t1284 * t1377 + t1329 * t1383 * t1443
-            + t1330 * t1382 * t1442 + t1331 * t1381 * t1441 + t1332 * t1380 * t1440
-            + t1333 * t1379 * t1439 + t1334 * t1378 * t1438 + t1335 * t1377 * t1437,
-        t1139 * t1383 - s3_4 + t1166 * t1382 + t1192 * t1381 + t1217 * t1380
-            + t1242 * t1379 + t1266 * t1378 + t1288 * t1377 + t1329 * t1383 * t1455
-            + t1330 * t1382 * t1454 + t1331 * t1381 * t1453 + t1332 * t1380 * t1452
-            + t1333 * t1379 * t1451 + t1334 * t1378 * t1450 + t1335 * t1377 * t1449,
-        t1143 * t1383 - s4_4 + t1170 * t1382 + t1196 * t1381 + t1221 * t1380
-            + t1245 * t1379 + t1269 * t1378 + t1291 * t1377 + t1329 * t1383 * t1467
-            + t1330 * t1382 * t1466 + t1331 * t1381 * t1465 + t1332 * t1380 * t1464
-            + t1333 * t1379 * t1463 + t1334 * t1378 * t1462 + t1335 * t1377 * t1461,
-        t1146 * t1383 - s4_5 + t1173 * t1382 + t1199 * t1381 + t1224 * t1380
-            + t1248 * t1379 + t1271 * t1378 + t1293 * t1377 + t1329 * t1383 * t1479
-            + t1330 * t1382 * t1478 + t1331 * t1381 * t1477 + t1332 * t1380 * t1476
-            + t1333 * t1379 * t1475 + t1334 * t1378 * t1474 + t1335 * t1377 * t1473,
-        t1148 * t1383 - s4_6 + t1175 * t1382 + t1201 * t1381 + t1226 * t1380
-            + t1250 * t1379 + dq7 * t1272 * t1378 + t1294 * t1377 + t1329 * t1383 * t1491
-            + t1330 * t1382 * t1490 + t1331 * t1381 * t1489 + t1332 * t1380 * t1488
-            + t1333 * t1379 * t1487 + t1334 * t1378 * t1486 + t1335 * t1377 * t1485,
-        t1149 * t1383 - s4_7 + t1176 * t1382 + t1202 * t1381 + t1227 * t1380
-            + t1251 * t1379 + t1273 * t1378 + t1329 * t1383 * t1503
-            + t1330 * t1382 * t1502 + t1331 * t1381 * t1501 + t1332 * t1380 * t1500
-            + t1333 * t1379 * t1499 + t1334 * t1378 * t1498 + t1335 * t1377 * t1497,
-        t1329 * t1395 * t1395 - p.q_weight[4] + t1330 * t1394 * t1394
-            + t1331 * t1393 * t1393 + t1332 * t1392 * t1392 + t1333 * t1391 * t1391
-            + t1334 * t1390 * t1390 + t1335 * t1389 * t1389,
-        t1329 * t1395 * t1407 + t1330 * t1394 * t1406 + t1331 * t1393 * t1405
-            + t1332 * t1392 * t1404 + t1333 * t1391 * t1403 + t1334 * t1390 * t1402
-            + t1335 * t1389 * t1401,
-        t1329 * t1395 * t1419 + t1330 * t1394 * t1418 + t1331 * t1393 * t1417
-            + t1332 * t1392 * t1416 + t1333 * t1391 * t1415 + t1334 * t1390 * t1414
-            + t1335 * t1389 * t1413,
-        t1127 * t1395 - s1_5 + t1155 * t1394 + t1182 * t1393 + t1208 * t1392
-            + t1233 * t1391 + t1257 * t1390 + t1279 * t1389 + t1329 * t1395 * t1431
-            + t1330 * t1394 * t1430 + t1331 * t1393 * t1429 + t1332 * t1392 * t1428
-            + t1333 * t1391 * t1427 + t1334 * t1390 * t1426 + t1335 * t1389 * t1425,
-        t1133 * t1395 - s2_5 + t1161 * t1394 + t1187 * t1393 + t1213 * t1392
-            + t1238 * t1391 + t1262 * t1390 + t1284 * t1389 + t1329 * t1395 * t1443
-            + t1330 * t1394 * t1442 + t1331 * t1393 * t1441 + t1332 * t1392 * t1440
-            + t1333 * t1391 * t1439 + t1334 * t1390 * t1438 + t1335 * t1389 * t1437,
-        t1139 * t1395 - s3_5 + t1166 * t1394 + t1192 * t1393 + t1217 * t1392
-            + t1242 * t1391 + t1266 * t1390 + t1288 * t1389 + t1329 * t1395 * t1455
-            + t1330 * t1394 * t1454 + t1331 * t1393 * t1453 + t1332 * t1392 * t1452
-            + t1333 * t1391 * t1451 + t1334 * t1390 * t1450 + t1335 * t1389 * t1449,
-        t1143 * t1395 - s4_5 + t1170 * t1394 + t1196 * t1393 + t1221 * t1392
-            + t1245 * t1391 + t1269 * t1390 + t1291 * t1389 + t1329 * t1395 * t1467
-            + t1330 * t1394 * t1466 + t1331 * t1393 * t1465 + t1332 * t1392 * t1464
-            + t1333 * t1391 * t1463 + t1334 * t1390 * t1462 + t1335 * t1389 * t1461,
-        t1146 * t1395 - s5_5 + t1173 * t1394 + t1199 * t1393 + t1224 * t1392
-            + t1248 * t1391 + t1271 * t1390 + t1293 * t1389 + t1329 * t1395 * t1479
-            + t1330 * t1394 * t1478 + t1331 * t1393 * t1477 + t1332 * t1392 * t1476
-            + t1333 * t1391 * t1475 + t1334 * t1390 * t1474 + t1335 * t1389 * t1473,
-        t1148 * t1395 - s5_6 + t1175 * t1394 + t1201 * t1393 + t1226 * t1392
-            + t1250 * t1391 + dq7 * t1272 * t1390 + t1294 * t1389 + t1329 * t1395 * t1491
-            + t1330 * t1394 * t1490 + t1331 * t1393 * t1489 + t1332 * t1392 * t1488
-            + t1333 * t1391 * t1487 + t1334 * t1390 * t1486 + t1335 * t1389 * t1485,
-        t1149 * t1395 - s5_7 + t1176 * t1394 + t1202 * t1393 + t1227 * t1392
-            + t1251 * t1391 + t1273 * t1390 + t1329 * t1395 * t1503
-            + t1330 * t1394 * t1502 + t1331 * t1393 * t1501 + t1332 * t1392 * t1500
-            + t1333 * t1391 * t1499 + t1334 * t1390 * t1498 + t1335 * t1389 * t1497,
-        t1329 * t1407 * t1407 - p.q_weight[5] + t1330 * t1406 * t1406
-            + t1331 * t1405 * t1405 + t1332 * t1404 * t1404 + t1333 * t1403 * t1403
-            + t1334 * t1402 * t1402 + t1335 * t1401 * t1401,
-        t1329 * t1407 * t1419 + t1330 * t1406 * t1418 + t1331 * t1405 * t1417
-            + t1332 * t1404 * t1416 + t1333 * t1403 * t1415 + t1334 * t1402 * t1414
-            + t1335 * t1401 * t1413,
-        t1127 * t1407 - s1_6 + t1155 * t1406 + t1182 * t1405 + t1208 * t1404
-            + t1233 * t1403 + t1257 * t1402 + t1279 * t1401 + t1329 * t1407 * t1431
-            + t1330 * t1406 * t1430 + t1331 * t1405 * t1429 + t1332 * t1404 * t1428
-            + t1333 * t1403 * t1427 + t1334 * t1402 * t1426 + t1335 * t1401 * t1425,
-        t1133 * t1407 - s2_6 + t1161 * t1406 + t1187 * t1405 + t1213 * t1404
-            + t1238 * t1403 + t1262 * t1402 + t1284 * t1401 + t1329 * t1407 * t1443
-            + t1330 * t1406 * t1442 + t1331 * t1405 * t1441 + t1332 * t1404 * t1440
-            + t1333 * t1403 * t1439 + t1334 * t1402 * t1438 + t1335 * t1401 * t1437,
-        t1139 * t1407 - s3_6 + t1166 * t1406 + t1192 * t1405 + t1217 * t1404
-            + t1242 * t1403 + t1266 * t1402 + t1288 * t1401 + t1329 * t1407 * t1455
-            + t1330 * t1406 * t1454 + t1331 * t1405 * t1453 + t1332 * t1404 * t1452
-            + t1333 * t1403 * t1451 + t1334 * t1402 * t1450 + t1335 * t1401 * t1449,
-        t1143 * t1407 - s4_6 + t1170 * t1406 + t1196 * t1405 + t1221 * t1404
-            + t1245 * t1403 + t1269 * t1402 + t1291 * t1401 + t1329 * t1407 * t1467
-            + t1330 * t1406 * t1466 + t1331 * t1405 * t1465 + t1332 * t1404 * t1464
-            + t1333 * t1403 * t1463 + t1334 * t1402 * t1462 + t1335 * t1401 * t1461,
-        t1146 * t1407 - s5_6 + t1173 * t1406 + t1199 * t1405 + t1224 * t1404
-            + t1248 * t1403 + t1271 * t1402 + t1293 * t1401 + t1329 * t1407 * t1479
-            + t1330 * t1406 * t1478 + t1331 * t1405 * t1477 + t1332 * t1404 * t1476
-            + t1333 * t1403 * t1475 + t1334 * t1402 * t1474 + t1335 * t1401 * t1473,
-        t1148 * t1407 - s6_6 + t1175 * t1406 + t1201 * t1405 + t1226 * t1404
-            + t1250 * t1403 + dq7 * t1272 * t1402 + t1294 * t1401 + t1329 * t1407 * t1491
-            + t1330 * t1406 * t1490 + t1331 * t1405 * t1489 + t1332 * t1404 * t1488
-            + t1333 * t1403 * t1487 + t1334 * t1402 * t1486 + t1335 * t1401 * t1485,
-        t1149 * t1407 - s6_7 + t1176 * t1406 + t1202 * t1405 + t1227 * t1404
-            + t1251 * t1403 + t1273 * t1402 + t1329 * t1407 * t1503
-            + t1330 * t1406 * t1502 + t1331 * t1405 * t1501 + t1332 * t1404 * t1500
-            + t1333 * t1403 * t1499 + t1334 * t1402 * t1498 + t1335 * t1401 * t1497,
-        t1329 * t1419 * t1419 - p.q_weight[6] + t1330 * t1418 * t1418
-            + t1331 * t1417 * t1417 + t1332 * t1416 * t1416 + t1333 * t1415 * t1415
-            + t1334 * t1414 * t1414 + t1335 * t1413 * t1413,
-        t1127 * t1419 - s1_7 + t1155 * t1418 + t1182 * t1417 + t1208 * t1416
-            + t1233 * t1415 + t1257 * t1414 + t1279 * t1413 + t1329 * t1419 * t1431
-            + t1330 * t1418 * t1430 + t1331 * t1417 * t1429 + t1332 * t1416 * t1428
-            + t1333 * t1415 * t1427 + t1334 * t1414 * t1426 + t1335 * t1413 * t1425,
-        t1133 * t1419 - s2_7 + t1161 * t1418 + t1187 * t1417 + t1213 * t1416
-            + t1238 * t1415 + t1262 * t1414 + t1284 * t1413 + t1329 * t1419 * t1443
-            + t1330 * t1418 * t1442 + t1331 * t1417 * t1441 + t1332 * t1416 * t1440
-            + t1333 * t1415 * t1439 + t1334 * t1414 * t1438 + t1335 * t1413 * t1437,
-        t1139 * t1419 - s3_7 + t1166 * t1418 + t1192 * t1417 + t1217 * t1416
-            + t1242 * t1415 + t1266 * t1414 + t1288 * t1413 + t1329 * t1419 * t1455
-            + t1330 * t1418 * t1454 + t1331 * t1417 * t1453 + t1332 * t1416 * t1452
-            + t1333 * t1415 * t1451 + t1334 * t1414 * t1450 + t1335 * t1413 * t1449,
-        t1143 * t1419 - s4_7 + t1170 * t1418 + t1196 * t1417 + t1221 * t1416
-            + t1245 * t1415 + t1269 * t1414 + t1291 * t1413 + t1329 * t1419 * t1467
-            + t1330 * t1418 * t1466 + t1331 * t1417 * t1465 + t1332 * t1416 * t1464
-            + t1333 * t1415 * t1463 + t1334 * t1414 * t1462 + t1335 * t1413 * t1461,
-        t1146 * t1419 - s5_7 + t1173 * t1418 + t1199 * t1417 + t1224 * t1416
-            + t1248 * t1415 + t1271 * t1414 + t1293 * t1413 + t1329 * t1419 * t1479
-            + t1330 * t1418 * t1478 + t1331 * t1417 * t1477 + t1332 * t1416 * t1476
-            + t1333 * t1415 * t1475 + t1334 * t1414 * t1474 + t1335 * t1413 * t1473,
-        t1148 * t1419 - s6_7 + t1175 * t1418 + t1201 * t1417 + t1226 * t1416
-            + t1250 * t1415 + dq7 * t1272 * t1414 + t1294 * t1413 + t1329 * t1419 * t1491
-            + t1330 * t1418 * t1490 + t1331 * t1417 * t1489 + t1332 * t1416 * t1488
-            + t1333 * t1415 * t1487 + t1334 * t1414 * t1486 + t1335 * t1413 * t1485,
-        t1149 * t1419 - s7_7 + t1176 * t1418 + t1202 * t1417 + t1227 * t1416
-            + t1251 * t1415 + t1273 * t1414 + t1329 * t1419 * t1503
-            + t1330 * t1418 * t1502 + t1331 * t1417 * t1501 + t1332 * t1416 * t1500
-            + t1333 * t1415 * t1499 + t1334 * t1414 * t1498 + t1335 * t1413 * t1497,
-        2.0 * t1127 * t1431 - 2.0 * s1_8 - p.q_weight[7] + 2.0 * t1155 * t1430
-            + 2.0 * t1182 * t1429 + 2.0 * t1208 * t1428 + 2.0 * t1233 * t1427
-            + 2.0 * t1257 * t1426 + 2.0 * t1279 * t1425 + t1329 * t1431 * t1431
-            + t1330 * t1430 * t1430 + t1331 * t1429 * t1429 + t1332 * t1428 * t1428
-            + t1333 * t1427 * t1427 + t1334 * t1426 * t1426 + t1335 * t1425 * t1425,
-        t1133 * t1431 - s1_9 - s2_8 + t1161 * t1430 + t1187 * t1429 + t1213 * t1428
-            + t1238 * t1427 + t1262 * t1426 + t1284 * t1425 + t1127 * t1443
-            + t1155 * t1442 + t1182 * t1441 + t1208 * t1440 + t1233 * t1439
-            + t1257 * t1438 + t1279 * t1437 + t1329 * t1431 * t1443
-            + t1330 * t1430 * t1442 + t1331 * t1429 * t1441 + t1332 * t1428 * t1440
-            + t1333 * t1427 * t1439 + t1334 * t1426 * t1438 + t1335 * t1425 * t1437,
-        t1139 * t1431 - s1_10 - s3_8 + t1166 * t1430 + t1192 * t1429 + t1217 * t1428
-            + t1242 * t1427 + t1266 * t1426 + t1288 * t1425 + t1127 * t1455
-            + t1155 * t1454 + t1182 * t1453 + t1208 * t1452 + t1233 * t1451
-            + t1257 * t1450 + t1279 * t1449 + t1329 * t1431 * t1455
-            + t1330 * t1430 * t1454 + t1331 * t1429 * t1453 + t1332 * t1428 * t1452
-            + t1333 * t1427 * t1451 + t1334 * t1426 * t1450 + t1335 * t1425 * t1449,
-        t1143 * t1431 - s1_11 - s4_8 + t1170 * t1430 + t1196 * t1429 + t1221 * t1428
-            + t1245 * t1427 + t1269 * t1426 + t1291 * t1425 + t1127 * t1467
-            + t1155 * t1466 + t1182 * t1465 + t1208 * t1464 + t1233 * t1463
-            + t1257 * t1462 + t1279 * t1461 + t1329 * t1431 * t1467
-            + t1330 * t1430 * t1466 + t1331 * t1429 * t1465 + t1332 * t1428 * t1464
-            + t1333 * t1427 * t1463 + t1334 * t1426 * t1462 + t1335 * t1425 * t1461,
-        t1146 * t1431 - s1_12 - s5_8 + t1173 * t1430 + t1199 * t1429 + t1224 * t1428
-            + t1248 * t1427 + t1271 * t1426 + t1293 * t1425 + t1127 * t1479
-            + t1155 * t1478 + t1182 * t1477 + t1208 * t1476 + t1233 * t1475
-            + t1257 * t1474 + t1279 * t1473 + t1329 * t1431 * t1479
-            + t1330 * t1430 * t1478 + t1331 * t1429 * t1477 + t1332 * t1428 * t1476
-            + t1333 * t1427 * t1475 + t1334 * t1426 * t1474 + t1335 * t1425 * t1473,
-        t1148 * t1431 - s1_13 - s6_8 + t1175 * t1430 + t1201 * t1429 + t1226 * t1428
-            + t1250 * t1427 + dq7 * t1272 * t1426 + t1294 * t1425 + t1127 * t1491
-            + t1155 * t1490 + t1182 * t1489 + t1208 * t1488 + t1233 * t1487
-            + t1257 * t1486 + t1279 * t1485 + t1329 * t1431 * t1491
-            + t1330 * t1430 * t1490 + t1331 * t1429 * t1489 + t1332 * t1428 * t1488
-            + t1333 * t1427 * t1487 + t1334 * t1426 * t1486 + t1335 * t1425 * t1485,
-        t1149 * t1431 - s1_14 - s7_8 + t1176 * t1430 + t1202 * t1429 + t1227 * t1428
-            + t1251 * t1427 + t1273 * t1426 + t1127 * t1503 + t1155 * t1502
-            + t1182 * t1501 + t1208 * t1500 + t1233 * t1499 + t1257 * t1498
-            + t1279 * t1497 + t1329 * t1431 * t1503 + t1330 * t1430 * t1502
-            + t1331 * t1429 * t1501 + t1332 * t1428 * t1500 + t1333 * t1427 * t1499
-            + t1334 * t1426 * t1498 + t1335 * t1425 * t1497,
-        2.0 * t1133 * t1443 - 2.0 * s2_9 - p.q_weight[8] + 2.0 * t1161 * t1442
-            + 2.0 * t1187 * t1441 + 2.0 * t1213 * t1440 + 2.0 * t1238 * t1439
-            + 2.0 * t1262 * t1438 + 2.0 * t1284 * t1437 + t1329 * t1443 * t1443
-            + t1330 * t1442 * t1442 + t1331 * t1441 * t1441 + t1332 * t1440 * t1440
-            + t1333 * t1439 * t1439 + t1334 * t1438 * t1438 + t1335 * t1437 * t1437,
-        t1139 * t1443 - s2_10 - s3_9 + t1166 * t1442 + t1192 * t1441 + t1217 * t1440
-            + t1242 * t1439 + t1266 * t1438 + t1288 * t1437 + t1133 * t1455
-            + t1161 * t1454 + t1187 * t1453 + t1213 * t1452 + t1238 * t1451
-            + t1262 * t1450 + t1284 * t1449 + t1329 * t1443 * t1455
-            + t1330 * t1442 * t1454 + t1331 * t1441 * t1453 + t1332 * t1440 * t1452
-            + t1333 * t1439 * t1451 + t1334 * t1438 * t1450 + t1335 * t1437 * t1449,
-        t1143 * t1443 - s2_11 - s4_9 + t1170 * t1442 + t1196 * t1441 + t1221 * t1440
-            + t1245 * t1439 + t1269 * t1438 + t1291 * t1437 + t1133 * t1467
-            + t1161 * t1466 + t1187 * t1465 + t1213 * t1464 + t1238 * t1463
-            + t1262 * t1462 + t1284 * t1461 + t1329 * t1443 * t1467
-            + t1330 * t1442 * t1466 + t1331 * t1441 * t1465 + t1332 * t1440 * t1464
-            + t1333 * t1439 * t1463 + t1334 * t1438 * t1462 + t1335 * t1437 * t1461,
-        t1146 * t1443 - s2_12 - s5_9 + t1173 * t1442 + t1199 * t1441 + t1224 * t1440
-            + t1248 * t1439 + t1271 * t1438 + t1293 * t1437 + t1133 * t1479
-            + t1161 * t1478 + t1187 * t1477 + t1213 * t1476 + t1238 * t1475
-            + t1262 * t1474 + t1284 * t1473 + t1329 * t1443 * t1479
-            + t1330 * t1442 * t1478 + t1331 * t1441 * t1477 + t1332 * t1440 * t1476
-            + t1333 * t1439 * t1475 + t1334 * t1438 * t1474 + t1335 * t1437 * t1473,
-        t1148 * t1443 - s2_13 - s6_9 + t1175 * t1442 + t1201 * t1441 + t1226 * t1440
-            + t1250 * t1439 + dq7 * t1272 * t1438 + t1294 * t1437 + t1133 * t1491
-            + t1161 * t1490 + t1187 * t1489 + t1213 * t1488 + t1238 * t1487
-            + t1262 * t1486 + t1284 * t1485 + t1329 * t1443 * t1491
-            + t1330 * t1442 * t1490 + t1331 * t1441 * t1489 + t1332 * t1440 * t1488
-            + t1333 * t1439 * t1487 + t1334 * t1438 * t1486 + t1335 * t1437 * t1485,
-        t1149 * t1443 - s2_14 - s7_9 + t1176 * t1442 + t1202 * t1441 + t1227 * t1440
-            + t1251 * t1439 + t1273 * t1438 + t1133 * t1503 + t1161 * t1502
-            + t1187 * t1501 + t1213 * t1500 + t1238 * t1499 + t1262 * t1498
-            + t1284 * t1497 + t1329 * t1443 * t1503 + t1330 * t1442 * t1502
-            + t1331 * t1441 * t1501 + t1332 * t1440 * t1500 + t1333 * t1439 * t1499
-            + t1334 * t1438 * t1498 + t1335 * t1437 * t1497,
-        2.0 * t1139 * t1455 - 2.0 * s3_10 - p.q_weight[9] + 2.0 * t1166 * t1454
-            + 2.0 * t1192 * t1453 + 2.0 * t1217 * t1452 + 2.0 * t1242 * t1451
-            + 2.0 * t1266 * t1450 + 2.0 * t1288 * t1449 + t1329 * t1455 * t1455
-            + t1330 * t1454 * t1454 + t1331 * t1453 * t1453 + t1332 * t1452 * t1452
-            + t1333 * t1451 * t1451 + t1334 * t1450 * t1450 + t1335 * t1449 * t1449,
-        t1143 * t1455 - s3_11 - s4_10 + t1170 * t1454 + t1196 * t1453 + t1221 * t1452
-            + t1245 * t1451 + t1269 * t1450 + t1291 * t1449 + t1139 * t1467
-            + t1166 * t1466 + t1192 * t1465 + t1217 * t1464 + t1242 * t1463
-            + t1266 * t1462 + t1288 * t1461 + t1329 * t1455 * t1467
-            + t1330 * t1454 * t1466 + t1331 * t1453 * t1465 + t1332 * t1452 * t1464
-            + t1333 * t1451 * t1463 + t1334 * t1450 * t1462 + t1335 * t1449 * t1461,
-        t1146 * t1455 - s3_12 - s5_10 + t1173 * t1454 + t1199 * t1453 + t1224 * t1452
-            + t1248 * t1451 + t1271 * t1450 + t1293 * t1449 + t1139 * t1479
-            + t1166 * t1478 + t1192 * t1477 + t1217 * t1476 + t1242 * t1475
-            + t1266 * t1474 + t1288 * t1473 + t1329 * t1455 * t1479
-            + t1330 * t1454 * t1478 + t1331 * t1453 * t1477 + t1332 * t1452 * t1476
-            + t1333 * t1451 * t1475 + t1334 * t1450 * t1474 + t1335 * t1449 * t1473,
-        t1148 * t1455 - s3_13 - s6_10 + t1175 * t1454 + t1201 * t1453 + t1226 * t1452
-            + t1250 * t1451 + dq7 * t1272 * t1450 + t1294 * t1449 + t1139 * t1491
-            + t1166 * t1490 + t1192 * t1489 + t1217 * t1488 + t1242 * t1487
-            + t1266 * t1486 + t1288 * t1485 + t1329 * t1455 * t1491
-            + t1330 * t1454 * t1490 + t1331 * t1453 * t1489 + t1332 * t1452 * t1488
-            + t1333 * t1451 * t1487 + t1334 * t1450 * t1486 + t1335 * t1449 * t1485,
-        t1149 * t1455 - s3_14 - s7_10 + t1176 * t1454 + t1202 * t1453 + t1227 * t1452
-            + t1251 * t1451 + t1273 * t1450 + t1139 * t1503 + t1166 * t1502
-            + t1192 * t1501 + t1217 * t1500 + t1242 * t1499 + t1266 * t1498
-            + t1288 * t1497 + t1329 * t1455 * t1503 + t1330 * t1454 * t1502
-            + t1331 * t1453 * t1501 + t1332 * t1452 * t1500 + t1333 * t1451 * t1499
-            + t1334 * t1450 * t1498 + t1335 * t1449 * t1497,
-        2.0 * t1143 * t1467 - 2.0 * s4_11 - p.q_weight[10] + 2.0 * t1170 * t1466
-            + 2.0 * t1196 * t1465 + 2.0 * t1221 * t1464 + 2.0 * t1245 * t1463
-            + 2.0 * t1269 * t1462 + 2.0 * t1291 * t1461 + t1329 * t1467 * t1467
-            + t1330 * t1466 * t1466 + t1331 * t1465 * t1465 + t1332 * t1464 * t1464
-            + t1333 * t1463 * t1463 + t1334 * t1462 * t1462 + t1335 * t1461 * t1461,
-        t1146 * t1467 - s4_12 - s5_11 + t1173 * t1466 + t1199 * t1465 + t1224 * t1464
-            + t1248 * t1463 + t1271 * t1462 + t1293 * t1461 + t1143 * t1479
-            + t1170 * t1478 + t1196 * t1477 + t1221 * t1476 + t1245 * t1475
-            + t1269 * t1474 + t1291 * t1473 + t1329 * t1467 * t1479
-            + t1330 * t1466 * t1478 + t1331 * t1465 * t1477 + t1332 * t1464 * t1476
-            + t1333 * t1463 * t1475 + t1334 * t1462 * t1474 + t1335 * t1461 * t1473,
-        t1148 * t1467 - s4_13 - s6_11 + t1175 * t1466 + t1201 * t1465 + t1226 * t1464
-            + t1250 * t1463 + dq7 * t1272 * t1462 + t1294 * t1461 + t1143 * t1491
-            + t1170 * t1490 + t1196 * t1489 + t1221 * t1488 + t1245 * t1487
-            + t1269 * t1486 + t1291 * t1485 + t1329 * t1467 * t1491
-            + t1330 * t1466 * t1490 + t1331 * t1465 * t1489 + t1332 * t1464 * t1488
-            + t1333 * t1463 * t1487 + t1334 * t1462 * t1486 + t1335 * t1461 * t1485,
-        t1149 * t1467 - s4_14 - s7_11 + t1176 * t1466 + t1202 * t1465 + t1227 * t1464
-            + t1251 * t1463 + t1273 * t1462 + t1143 * t1503 + t1170 * t1502
-            + t1196 * t1501 + t1221 * t1500 + t1245 * t1499 + t1269 * t1498
-            + t1291 * t1497 + t1329 * t1467 * t1503 + t1330 * t1466 * t1502
-            + t1331 * t1465 * t1501 + t1332 * t1464 * t1500 + t1333 * t1463 * t1499
-            + t1334 * t1462 * t1498 + t1335 * t1461 * t1497,
-        2.0 * t1146 * t1479 - 2.0 * s5_12 - p.q_weight[11] + 2.0 * t1173 * t1478
-            + 2.0 * t1199 * t1477 + 2.0 * t1224 * t1476 + 2.0 * t1248 * t1475
-            + 2.0 * t1271 * t1474 + 2.0 * t1293 * t1473 + t1329 * t1479 * t1479
-            + t1330 * t1478 * t1478 + t1331 * t1477 * t1477 + t1332 * t1476 * t1476
-            + t1333 * t1475 * t1475 + t1334 * t1474 * t1474 + t1335 * t1473 * t1473,
-        t1148 * t1479 - s5_13 - s6_12 + t1175 * t1478 + t1201 * t1477 + t1226 * t1476
-            + t1250 * t1475 + dq7 * t1272 * t1474 + t1294 * t1473 + t1146 * t1491
-            + t1173 * t1490 + t1199 * t1489 + t1224 * t1488 + t1248 * t1487
-            + t1271 * t1486 + t1293 * t1485 + t1329 * t1479 * t1491
-            + t1330 * t1478 * t1490 + t1331 * t1477 * t1489 + t1332 * t1476 * t1488
-            + t1333 * t1475 * t1487 + t1334 * t1474 * t1486 + t1335 * t1473 * t1485,
-        t1149 * t1479 - s5_14 - s7_12 + t1176 * t1478 + t1202 * t1477 + t1227 * t1476
-            + t1251 * t1475 + t1273 * t1474 + t1146 * t1503 + t1173 * t1502
-            + t1199 * t1501 + t1224 * t1500 + t1248 * t1499 + t1271 * t1498
-            + t1293 * t1497 + t1329 * t1479 * t1503 + t1330 * t1478 * t1502
-            + t1331 * t1477 * t1501 + t1332 * t1476 * t1500 + t1333 * t1475 * t1499
-            + t1334 * t1474 * t1498 + t1335 * t1473 * t1497,
-        2.0 * t1148 * t1491 - 2.0 * s6_13 - p.q_weight[12] + 2.0 * t1175 * t1490
-            + 2.0 * t1201 * t1489 + 2.0 * t1226 * t1488 + 2.0 * t1250 * t1487
-            + 2.0 * dq7 * t1272 * t1486 + 2.0 * t1294 * t1485 + t1329 * t1491 * t1491
-            + t1330 * t1490 * t1490 + t1331 * t1489 * t1489 + t1332 * t1488 * t1488
-            + t1333 * t1487 * t1487 + t1334 * t1486 * t1486 + t1335 * t1485 * t1485,
-        t1149 * t1491 - s6_14 - s7_13 + t1176 * t1490 + t1202 * t1489 + t1227 * t1488
-            + t1251 * t1487 + t1273 * t1486 + t1148 * t1503 + t1175 * t1502
-            + t1201 * t1501 + t1226 * t1500 + t1250 * t1499 + dq7 * t1272 * t1498
-            + t1294 * t1497 + t1329 * t1491 * t1503 + t1330 * t1490 * t1502
-            + t1331 * t1489 * t1501 + t1332 * t1488 * t1500 + t1333 * t1487 * t1499
-            + t1334 * t1486 * t1498 + t1335 * t1485 * t1497,
-        2.0 * t1149 * t1503 - 2.0 * s7_14 - p.q_weight[13] + 2.0 * t1176 * t1502
-            + 2.0 * t1202 * t1501 + 2.0 * t1227 * t1500 + 2.0 * t1251 * t1499
-            + 2.0 * t1273 * t1498 + t1329 * t1503 * t1503 + t1330 * t1502 * t1502
-            + t1331 * t1501 * t1501 + t1332 * t1500 * t1500 + t1333 * t1499 * t1499
-            + t1334 * t1498 * t1498 + t1335 * t1497 * t1497,
+        t858 * t876 * t876 - p.q_weight[0] + t859 * t875 * t875 + t860 * t874 * t874
+            + t861 * t873 * t873 + t862 * t872 * t872 + t863 * t871 * t871
+            + t864 * t870 * t870,
+        t858 * t876 * t888 + t859 * t875 * t887 + t860 * t874 * t886 + t861 * t873 * t885
+            + t862 * t872 * t884 + t863 * t871 * t883 + t864 * t870 * t882,
+        t858 * t876 * t900 + t859 * t875 * t899 + t860 * t874 * t898 + t861 * t873 * t897
+            + t862 * t872 * t896 + t863 * t871 * t895 + t864 * t870 * t894,
+        t858 * t876 * t912 + t859 * t875 * t911 + t860 * t874 * t910 + t861 * t873 * t909
+            + t862 * t872 * t908 + t863 * t871 * t907 + t864 * t870 * t906,
+        t858 * t876 * t924 + t859 * t875 * t923 + t860 * t874 * t922 + t861 * t873 * t921
+            + t862 * t872 * t920 + t863 * t871 * t919 + t864 * t870 * t918,
+        t858 * t876 * t936 + t859 * t875 * t935 + t860 * t874 * t934 + t861 * t873 * t933
+            + t862 * t872 * t932 + t863 * t871 * t931 + t864 * t870 * t930,
+        t858 * t876 * t948 + t859 * t875 * t947 + t860 * t874 * t946 + t861 * t873 * t945
+            + t862 * t872 * t944 + t863 * t871 * t943 + t864 * t870 * t942,
+        t789 * t876 - s1_1 + t787 * t875 + t758 * t874 + t685 * t873 + t604 * t872
+            + t522 * t871 + t440 * t870 + t858 * t876 * t960 + t859 * t875 * t959
+            + t860 * t874 * t958 + t861 * t873 * t957 + t862 * t872 * t956
+            + t863 * t871 * t955 + t864 * t870 * t954,
+        t786 * t876 - s1_2 + t790 * t875 + t796 * t874 + t802 * t873 + t808 * t872
+            + t814 * t871 + t820 * t870 + t858 * t876 * t972 + t859 * t875 * t971
+            + t860 * t874 * t970 + t861 * t873 * t969 + t862 * t872 * t968
+            + t863 * t871 * t967 + t864 * t870 * t966,
+        t755 * t876 - s1_3 + t791 * t875 + t797 * t874 + t803 * t873 + t809 * t872
+            + t815 * t871 + t821 * t870 + t858 * t876 * t984 + t859 * t875 * t983
+            + t860 * t874 * t982 + t861 * t873 * t981 + t862 * t872 * t980
+            + t863 * t871 * t979 + t864 * t870 * t978,
+        t680 * t876 - s1_4 + t792 * t875 + t798 * t874 + t804 * t873 + t810 * t872
+            + t816 * t871 + t822 * t870 + t858 * t876 * t996 + t859 * t875 * t995
+            + t860 * t874 * t994 + t861 * t873 * t993 + t862 * t872 * t992
+            + t863 * t871 * t991 + t864 * t870 * t990,
+        t598 * t876 - s1_5 + t793 * t875 + t799 * t874 + t805 * t873 + t811 * t872
+            + t817 * t871 + t823 * t870 + t858 * t876 * t1008 + t859 * t875 * t1007
+            + t860 * t874 * t1006 + t861 * t873 * t1005 + t862 * t872 * t1004
+            + t863 * t871 * t1003 + t864 * t870 * t1002,
+        t516 * t876 - s1_6 + t794 * t875 + t800 * t874 + t806 * t873 + t812 * t872
+            + t818 * t871 + t824 * t870 + t858 * t876 * t1020 + t859 * t875 * t1019
+            + t860 * t874 * t1018 + t861 * t873 * t1017 + t862 * t872 * t1016
+            + t863 * t871 * t1015 + t864 * t870 * t1014,
+        t434 * t876 - s1_7 + t795 * t875 + t801 * t874 + t807 * t873 + t813 * t872
+            + t819 * t871 + t858 * t876 * t1032 + t859 * t875 * t1031
+            + t860 * t874 * t1030 + t861 * t873 * t1029 + t862 * t872 * t1028
+            + t863 * t871 * t1027 + t864 * t870 * t1026,
+        t858 * t888 * t888 - p.q_weight[1] + t859 * t887 * t887 + t860 * t886 * t886
+            + t861 * t885 * t885 + t862 * t884 * t884 + t863 * t883 * t883
+            + t864 * t882 * t882,
+        t858 * t888 * t900 + t859 * t887 * t899 + t860 * t886 * t898 + t861 * t885 * t897
+            + t862 * t884 * t896 + t863 * t883 * t895 + t864 * t882 * t894,
+        t858 * t888 * t912 + t859 * t887 * t911 + t860 * t886 * t910 + t861 * t885 * t909
+            + t862 * t884 * t908 + t863 * t883 * t907 + t864 * t882 * t906,
+        t858 * t888 * t924 + t859 * t887 * t923 + t860 * t886 * t922 + t861 * t885 * t921
+            + t862 * t884 * t920 + t863 * t883 * t919 + t864 * t882 * t918,
+        t858 * t888 * t936 + t859 * t887 * t935 + t860 * t886 * t934 + t861 * t885 * t933
+            + t862 * t884 * t932 + t863 * t883 * t931 + t864 * t882 * t930,
+        t858 * t888 * t948 + t859 * t887 * t947 + t860 * t886 * t946 + t861 * t885 * t945
+            + t862 * t884 * t944 + t863 * t883 * t943 + t864 * t882 * t942,
+        t789 * t888 - s1_2 + t787 * t887 + t758 * t886 + t685 * t885 + t604 * t884
+            + t522 * t883 + t440 * t882 + t858 * t888 * t960 + t859 * t887 * t959
+            + t860 * t886 * t958 + t861 * t885 * t957 + t862 * t884 * t956
+            + t863 * t883 * t955 + t864 * t882 * t954,
+        t786 * t888 - s2_2 + t790 * t887 + t796 * t886 + t802 * t885 + t808 * t884
+            + t814 * t883 + t820 * t882 + t858 * t888 * t972 + t859 * t887 * t971
+            + t860 * t886 * t970 + t861 * t885 * t969 + t862 * t884 * t968
+            + t863 * t883 * t967 + t864 * t882 * t966,
+        t755 * t888 - s2_3 + t791 * t887 + t797 * t886 + t803 * t885 + t809 * t884
+            + t815 * t883 + t821 * t882 + t858 * t888 * t984 + t859 * t887 * t983
+            + t860 * t886 * t982 + t861 * t885 * t981 + t862 * t884 * t980
+            + t863 * t883 * t979 + t864 * t882 * t978,
+        t680 * t888 - s2_4 + t792 * t887 + t798 * t886 + t804 * t885 + t810 * t884
+            + t816 * t883 + t822 * t882 + t858 * t888 * t996 + t859 * t887 * t995
+            + t860 * t886 * t994 + t861 * t885 * t993 + t862 * t884 * t992
+            + t863 * t883 * t991 + t864 * t882 * t990,
+        t598 * t888 - s2_5 + t793 * t887 + t799 * t886 + t805 * t885 + t811 * t884
+            + t817 * t883 + t823 * t882 + t858 * t888 * t1008 + t859 * t887 * t1007
+            + t860 * t886 * t1006 + t861 * t885 * t1005 + t862 * t884 * t1004
+            + t863 * t883 * t1003 + t864 * t882 * t1002,
+        t516 * t888 - s2_6 + t794 * t887 + t800 * t886 + t806 * t885 + t812 * t884
+            + t818 * t883 + t824 * t882 + t858 * t888 * t1020 + t859 * t887 * t1019
+            + t860 * t886 * t1018 + t861 * t885 * t1017 + t862 * t884 * t1016
+            + t863 * t883 * t1015 + t864 * t882 * t1014,
+        t434 * t888 - s2_7 + t795 * t887 + t801 * t886 + t807 * t885 + t813 * t884
+            + t819 * t883 + t858 * t888 * t1032 + t859 * t887 * t1031
+            + t860 * t886 * t1030 + t861 * t885 * t1029 + t862 * t884 * t1028
+            + t863 * t883 * t1027 + t864 * t882 * t1026,
+        t858 * t900 * t900 - p.q_weight[2] + t859 * t899 * t899 + t860 * t898 * t898
+            + t861 * t897 * t897 + t862 * t896 * t896 + t863 * t895 * t895
+            + t864 * t894 * t894,
+        t858 * t900 * t912 + t859 * t899 * t911 + t860 * t898 * t910 + t861 * t897 * t909
+            + t862 * t896 * t908 + t863 * t895 * t907 + t864 * t894 * t906,
+        t858 * t900 * t924 + t859 * t899 * t923 + t860 * t898 * t922 + t861 * t897 * t921
+            + t862 * t896 * t920 + t863 * t895 * t919 + t864 * t894 * t918,
+        t858 * t900 * t936 + t859 * t899 * t935 + t860 * t898 * t934 + t861 * t897 * t933
+            + t862 * t896 * t932 + t863 * t895 * t931 + t864 * t894 * t930,
+        t858 * t900 * t948 + t859 * t899 * t947 + t860 * t898 * t946 + t861 * t897 * t945
+            + t862 * t896 * t944 + t863 * t895 * t943 + t864 * t894 * t942,
+        t789 * t900 - s1_3 + t787 * t899 + t758 * t898 + t685 * t897 + t604 * t896
+            + t522 * t895 + t440 * t894 + t858 * t900 * t960 + t859 * t899 * t959
+            + t860 * t898 * t958 + t861 * t897 * t957 + t862 * t896 * t956
+            + t863 * t895 * t955 + t864 * t894 * t954,
+        t786 * t900 - s2_3 + t790 * t899 + t796 * t898 + t802 * t897 + t808 * t896
+            + t814 * t895 + t820 * t894 + t858 * t900 * t972 + t859 * t899 * t971
+            + t860 * t898 * t970 + t861 * t897 * t969 + t862 * t896 * t968
+            + t863 * t895 * t967 + t864 * t894 * t966,
+        t755 * t900 - s3_3 + t791 * t899 + t797 * t898 + t803 * t897 + t809 * t896
+            + t815 * t895 + t821 * t894 + t858 * t900 * t984 + t859 * t899 * t983
+            + t860 * t898 * t982 + t861 * t897 * t981 + t862 * t896 * t980
+            + t863 * t895 * t979 + t864 * t894 * t978,
+        t680 * t900 - s3_4 + t792 * t899 + t798 * t898 + t804 * t897 + t810 * t896
+            + t816 * t895 + t822 * t894 + t858 * t900 * t996 + t859 * t899 * t995
+            + t860 * t898 * t994 + t861 * t897 * t993 + t862 * t896 * t992
+            + t863 * t895 * t991 + t864 * t894 * t990,
+        t598 * t900 - s3_5 + t793 * t899 + t799 * t898 + t805 * t897 + t811 * t896
+            + t817 * t895 + t823 * t894 + t858 * t900 * t1008 + t859 * t899 * t1007
+            + t860 * t898 * t1006 + t861 * t897 * t1005 + t862 * t896 * t1004
+            + t863 * t895 * t1003 + t864 * t894 * t1002,
+        t516 * t900 - s3_6 + t794 * t899 + t800 * t898 + t806 * t897 + t812 * t896
+            + t818 * t895 + t824 * t894 + t858 * t900 * t1020 + t859 * t899 * t1019
+            + t860 * t898 * t1018 + t861 * t897 * t1017 + t862 * t896 * t1016
+            + t863 * t895 * t1015 + t864 * t894 * t1014,
+        t434 * t900 - s3_7 + t795 * t899 + t801 * t898 + t807 * t897 + t813 * t896
+            + t819 * t895 + t858 * t900 * t1032 + t859 * t899 * t1031
+            + t860 * t898 * t1030 + t861 * t897 * t1029 + t862 * t896 * t1028
+            + t863 * t895 * t1027 + t864 * t894 * t1026,
+        t858 * t912 * t912 - p.q_weight[3] + t859 * t911 * t911 + t860 * t910 * t910
+            + t861 * t909 * t909 + t862 * t908 * t908 + t863 * t907 * t907
+            + t864 * t906 * t906,
+        t858 * t912 * t924 + t859 * t911 * t923 + t860 * t910 * t922 + t861 * t909 * t921
+            + t862 * t908 * t920 + t863 * t907 * t919 + t864 * t906 * t918,
+        t858 * t912 * t936 + t859 * t911 * t935 + t860 * t910 * t934 + t861 * t909 * t933
+            + t862 * t908 * t932 + t863 * t907 * t931 + t864 * t906 * t930,
+        t858 * t912 * t948 + t859 * t911 * t947 + t860 * t910 * t946 + t861 * t909 * t945
+            + t862 * t908 * t944 + t863 * t907 * t943 + t864 * t906 * t942,
+        t789 * t912 - s1_4 + t787 * t911 + t758 * t910 + t685 * t909 + t604 * t908
+            + t522 * t907 + t440 * t906 + t858 * t912 * t960 + t859 * t911 * t959
+            + t860 * t910 * t958 + t861 * t909 * t957 + t862 * t908 * t956
+            + t863 * t907 * t955 + t864 * t906 * t954,
+        t786 * t912 - s2_4 + t790 * t911 + t796 * t910 + t802 * t909 + t808 * t908
+            + t814 * t907 + t820 * t906 + t858 * t912 * t972 + t859 * t911 * t971
+            + t860 * t910 * t970 + t861 * t909 * t969 + t862 * t908 * t968
+            + t863 * t907 * t967 + t864 * t906 * t966,
+        t755 * t912 - s3_4 + t791 * t911 + t797 * t910 + t803 * t909 + t809 * t908
+            + t815 * t907 + t821 * t906 + t858 * t912 * t984 + t859 * t911 * t983
+            + t860 * t910 * t982 + t861 * t909 * t981 + t862 * t908 * t980
+            + t863 * t907 * t979 + t864 * t906 * t978,
+        t680 * t912 - s4_4 + t792 * t911 + t798 * t910 + t804 * t909 + t810 * t908
+            + t816 * t907 + t822 * t906 + t858 * t912 * t996 + t859 * t911 * t995
+            + t860 * t910 * t994 + t861 * t909 * t993 + t862 * t908 * t992
+            + t863 * t907 * t991 + t864 * t906 * t990,
+        t598 * t912 - s4_5 + t793 * t911 + t799 * t910 + t805 * t909 + t811 * t908
+            + t817 * t907 + t823 * t906 + t858 * t912 * t1008 + t859 * t911 * t1007
+            + t860 * t910 * t1006 + t861 * t909 * t1005 + t862 * t908 * t1004
+            + t863 * t907 * t1003 + t864 * t906 * t1002,
+        t516 * t912 - s4_6 + t794 * t911 + t800 * t910 + t806 * t909 + t812 * t908
+            + t818 * t907 + t824 * t906 + t858 * t912 * t1020 + t859 * t911 * t1019
+            + t860 * t910 * t1018 + t861 * t909 * t1017 + t862 * t908 * t1016
+            + t863 * t907 * t1015 + t864 * t906 * t1014,
+        t434 * t912 - s4_7 + t795 * t911 + t801 * t910 + t807 * t909 + t813 * t908
+            + t819 * t907 + t858 * t912 * t1032 + t859 * t911 * t1031
+            + t860 * t910 * t1030 + t861 * t909 * t1029 + t862 * t908 * t1028
+            + t863 * t907 * t1027 + t864 * t906 * t1026,
+        t858 * t924 * t924 - p.q_weight[4] + t859 * t923 * t923 + t860 * t922 * t922
+            + t861 * t921 * t921 + t862 * t920 * t920 + t863 * t919 * t919
+            + t864 * t918 * t918,
+        t858 * t924 * t936 + t859 * t923 * t935 + t860 * t922 * t934 + t861 * t921 * t933
+            + t862 * t920 * t932 + t863 * t919 * t931 + t864 * t918 * t930,
+        t858 * t924 * t948 + t859 * t923 * t947 + t860 * t922 * t946 + t861 * t921 * t945
+            + t862 * t920 * t944 + t863 * t919 * t943 + t864 * t918 * t942,
+        t789 * t924 - s1_5 + t787 * t923 + t758 * t922 + t685 * t921 + t604 * t920
+            + t522 * t919 + t440 * t918 + t858 * t924 * t960 + t859 * t923 * t959
+            + t860 * t922 * t958 + t861 * t921 * t957 + t862 * t920 * t956
+            + t863 * t919 * t955 + t864 * t918 * t954,
+        t786 * t924 - s2_5 + t790 * t923 + t796 * t922 + t802 * t921 + t808 * t920
+            + t814 * t919 + t820 * t918 + t858 * t924 * t972 + t859 * t923 * t971
+            + t860 * t922 * t970 + t861 * t921 * t969 + t862 * t920 * t968
+            + t863 * t919 * t967 + t864 * t918 * t966,
+        t755 * t924 - s3_5 + t791 * t923 + t797 * t922 + t803 * t921 + t809 * t920
+            + t815 * t919 + t821 * t918 + t858 * t924 * t984 + t859 * t923 * t983
+            + t860 * t922 * t982 + t861 * t921 * t981 + t862 * t920 * t980
+            + t863 * t919 * t979 + t864 * t918 * t978,
+        t680 * t924 - s4_5 + t792 * t923 + t798 * t922 + t804 * t921 + t810 * t920
+            + t816 * t919 + t822 * t918 + t858 * t924 * t996 + t859 * t923 * t995
+            + t860 * t922 * t994 + t861 * t921 * t993 + t862 * t920 * t992
+            + t863 * t919 * t991 + t864 * t918 * t990,
+        t598 * t924 - s5_5 + t793 * t923 + t799 * t922 + t805 * t921 + t811 * t920
+            + t817 * t919 + t823 * t918 + t858 * t924 * t1008 + t859 * t923 * t1007
+            + t860 * t922 * t1006 + t861 * t921 * t1005 + t862 * t920 * t1004
+            + t863 * t919 * t1003 + t864 * t918 * t1002,
+        t516 * t924 - s5_6 + t794 * t923 + t800 * t922 + t806 * t921 + t812 * t920
+            + t818 * t919 + t824 * t918 + t858 * t924 * t1020 + t859 * t923 * t1019
+            + t860 * t922 * t1018 + t861 * t921 * t1017 + t862 * t920 * t1016
+            + t863 * t919 * t1015 + t864 * t918 * t1014,
+        t434 * t924 - s5_7 + t795 * t923 + t801 * t922 + t807 * t921 + t813 * t920
+            + t819 * t919 + t858 * t924 * t1032 + t859 * t923 * t1031
+            + t860 * t922 * t1030 + t861 * t921 * t1029 + t862 * t920 * t1028
+            + t863 * t919 * t1027 + t864 * t918 * t1026,
+        t858 * t936 * t936 - p.q_weight[5] + t859 * t935 * t935 + t860 * t934 * t934
+            + t861 * t933 * t933 + t862 * t932 * t932 + t863 * t931 * t931
+            + t864 * t930 * t930,
+        t858 * t936 * t948 + t859 * t935 * t947 + t860 * t934 * t946 + t861 * t933 * t945
+            + t862 * t932 * t944 + t863 * t931 * t943 + t864 * t930 * t942,
+        t789 * t936 - s1_6 + t787 * t935 + t758 * t934 + t685 * t933 + t604 * t932
+            + t522 * t931 + t440 * t930 + t858 * t936 * t960 + t859 * t935 * t959
+            + t860 * t934 * t958 + t861 * t933 * t957 + t862 * t932 * t956
+            + t863 * t931 * t955 + t864 * t930 * t954,
+        t786 * t936 - s2_6 + t790 * t935 + t796 * t934 + t802 * t933 + t808 * t932
+            + t814 * t931 + t820 * t930 + t858 * t936 * t972 + t859 * t935 * t971
+            + t860 * t934 * t970 + t861 * t933 * t969 + t862 * t932 * t968
+            + t863 * t931 * t967 + t864 * t930 * t966,
+        t755 * t936 - s3_6 + t791 * t935 + t797 * t934 + t803 * t933 + t809 * t932
+            + t815 * t931 + t821 * t930 + t858 * t936 * t984 + t859 * t935 * t983
+            + t860 * t934 * t982 + t861 * t933 * t981 + t862 * t932 * t980
+            + t863 * t931 * t979 + t864 * t930 * t978,
+        t680 * t936 - s4_6 + t792 * t935 + t798 * t934 + t804 * t933 + t810 * t932
+            + t816 * t931 + t822 * t930 + t858 * t936 * t996 + t859 * t935 * t995
+            + t860 * t934 * t994 + t861 * t933 * t993 + t862 * t932 * t992
+            + t863 * t931 * t991 + t864 * t930 * t990,
+        t598 * t936 - s5_6 + t793 * t935 + t799 * t934 + t805 * t933 + t811 * t932
+            + t817 * t931 + t823 * t930 + t858 * t936 * t1008 + t859 * t935 * t1007
+            + t860 * t934 * t1006 + t861 * t933 * t1005 + t862 * t932 * t1004
+            + t863 * t931 * t1003 + t864 * t930 * t1002,
+        t516 * t936 - s6_6 + t794 * t935 + t800 * t934 + t806 * t933 + t812 * t932
+            + t818 * t931 + t824 * t930 + t858 * t936 * t1020 + t859 * t935 * t1019
+            + t860 * t934 * t1018 + t861 * t933 * t1017 + t862 * t932 * t1016
+            + t863 * t931 * t1015 + t864 * t930 * t1014,
+        t434 * t936 - s6_7 + t795 * t935 + t801 * t934 + t807 * t933 + t813 * t932
+            + t819 * t931 + t858 * t936 * t1032 + t859 * t935 * t1031
+            + t860 * t934 * t1030 + t861 * t933 * t1029 + t862 * t932 * t1028
+            + t863 * t931 * t1027 + t864 * t930 * t1026,
+        t858 * t948 * t948 - p.q_weight[6] + t859 * t947 * t947 + t860 * t946 * t946
+            + t861 * t945 * t945 + t862 * t944 * t944 + t863 * t943 * t943
+            + t864 * t942 * t942,
+        t789 * t948 - s1_7 + t787 * t947 + t758 * t946 + t685 * t945 + t604 * t944
+            + t522 * t943 + t440 * t942 + t858 * t948 * t960 + t859 * t947 * t959
+            + t860 * t946 * t958 + t861 * t945 * t957 + t862 * t944 * t956
+            + t863 * t943 * t955 + t864 * t942 * t954,
+        t786 * t948 - s2_7 + t790 * t947 + t796 * t946 + t802 * t945 + t808 * t944
+            + t814 * t943 + t820 * t942 + t858 * t948 * t972 + t859 * t947 * t971
+            + t860 * t946 * t970 + t861 * t945 * t969 + t862 * t944 * t968
+            + t863 * t943 * t967 + t864 * t942 * t966,
+        t755 * t948 - s3_7 + t791 * t947 + t797 * t946 + t803 * t945 + t809 * t944
+            + t815 * t943 + t821 * t942 + t858 * t948 * t984 + t859 * t947 * t983
+            + t860 * t946 * t982 + t861 * t945 * t981 + t862 * t944 * t980
+            + t863 * t943 * t979 + t864 * t942 * t978,
+        t680 * t948 - s4_7 + t792 * t947 + t798 * t946 + t804 * t945 + t810 * t944
+            + t816 * t943 + t822 * t942 + t858 * t948 * t996 + t859 * t947 * t995
+            + t860 * t946 * t994 + t861 * t945 * t993 + t862 * t944 * t992
+            + t863 * t943 * t991 + t864 * t942 * t990,
+        t598 * t948 - s5_7 + t793 * t947 + t799 * t946 + t805 * t945 + t811 * t944
+            + t817 * t943 + t823 * t942 + t858 * t948 * t1008 + t859 * t947 * t1007
+            + t860 * t946 * t1006 + t861 * t945 * t1005 + t862 * t944 * t1004
+            + t863 * t943 * t1003 + t864 * t942 * t1002,
+        t516 * t948 - s6_7 + t794 * t947 + t800 * t946 + t806 * t945 + t812 * t944
+            + t818 * t943 + t824 * t942 + t858 * t948 * t1020 + t859 * t947 * t1019
+            + t860 * t946 * t1018 + t861 * t945 * t1017 + t862 * t944 * t1016
+            + t863 * t943 * t1015 + t864 * t942 * t1014,
+        t434 * t948 - s7_7 + t795 * t947 + t801 * t946 + t807 * t945 + t813 * t944
+            + t819 * t943 + t858 * t948 * t1032 + t859 * t947 * t1031
+            + t860 * t946 * t1030 + t861 * t945 * t1029 + t862 * t944 * t1028
+            + t863 * t943 * t1027 + t864 * t942 * t1026,
+        2.0 * t789 * t960 - 2.0 * s1_8 - p.q_weight[7] + 2.0 * t787 * t959
+            + 2.0 * t758 * t958 + 2.0 * t685 * t957 + 2.0 * t604 * t956
+            + 2.0 * t522 * t955 + 2.0 * t440 * t954 + t858 * t960 * t960
+            + t859 * t959 * t959 + t860 * t958 * t958 + t861 * t957 * t957
+            + t862 * t956 * t956 + t863 * t955 * t955 + t864 * t954 * t954,
+        t786 * t960 - s1_9 - s2_8 + t790 * t959 + t796 * t958 + t802 * t957 + t808 * t956
+            + t814 * t955 + t820 * t954 + t789 * t972 + t787 * t971 + t758 * t970
+            + t685 * t969 + t604 * t968 + t522 * t967 + t440 * t966 + t858 * t960 * t972
+            + t859 * t959 * t971 + t860 * t958 * t970 + t861 * t957 * t969
+            + t862 * t956 * t968 + t863 * t955 * t967 + t864 * t954 * t966,
+        t755 * t960 - s1_10 - s3_8 + t791 * t959 + t797 * t958 + t803 * t957
+            + t809 * t956 + t815 * t955 + t821 * t954 + t789 * t984 + t787 * t983
+            + t758 * t982 + t685 * t981 + t604 * t980 + t522 * t979 + t440 * t978
+            + t858 * t960 * t984 + t859 * t959 * t983 + t860 * t958 * t982
+            + t861 * t957 * t981 + t862 * t956 * t980 + t863 * t955 * t979
+            + t864 * t954 * t978,
+        t680 * t960 - s1_11 - s4_8 + t792 * t959 + t798 * t958 + t804 * t957
+            + t810 * t956 + t816 * t955 + t822 * t954 + t789 * t996 + t787 * t995
+            + t758 * t994 + t685 * t993 + t604 * t992 + t522 * t991 + t440 * t990
+            + t858 * t960 * t996 + t859 * t959 * t995 + t860 * t958 * t994
+            + t861 * t957 * t993 + t862 * t956 * t992 + t863 * t955 * t991
+            + t864 * t954 * t990,
+        t598 * t960 - s1_12 - s5_8 + t793 * t959 + t799 * t958 + t805 * t957
+            + t811 * t956 + t817 * t955 + t823 * t954 + t789 * t1008 + t787 * t1007
+            + t758 * t1006 + t685 * t1005 + t604 * t1004 + t522 * t1003 + t440 * t1002
+            + t858 * t960 * t1008 + t859 * t959 * t1007 + t860 * t958 * t1006
+            + t861 * t957 * t1005 + t862 * t956 * t1004 + t863 * t955 * t1003
+            + t864 * t954 * t1002,
+        t516 * t960 - s1_13 - s6_8 + t794 * t959 + t800 * t958 + t806 * t957
+            + t812 * t956 + t818 * t955 + t824 * t954 + t789 * t1020 + t787 * t1019
+            + t758 * t1018 + t685 * t1017 + t604 * t1016 + t522 * t1015 + t440 * t1014
+            + t858 * t960 * t1020 + t859 * t959 * t1019 + t860 * t958 * t1018
+            + t861 * t957 * t1017 + t862 * t956 * t1016 + t863 * t955 * t1015
+            + t864 * t954 * t1014,
+        t434 * t960 - s1_14 - s7_8 + t795 * t959 + t801 * t958 + t807 * t957
+            + t813 * t956 + t819 * t955 + t789 * t1032 + t787 * t1031 + t758 * t1030
+            + t685 * t1029 + t604 * t1028 + t522 * t1027 + t440 * t1026
+            + t858 * t960 * t1032 + t859 * t959 * t1031 + t860 * t958 * t1030
+            + t861 * t957 * t1029 + t862 * t956 * t1028 + t863 * t955 * t1027
+            + t864 * t954 * t1026,
+        2.0 * t786 * t972 - 2.0 * s2_9 - p.q_weight[8] + 2.0 * t790 * t971
+            + 2.0 * t796 * t970 + 2.0 * t802 * t969 + 2.0 * t808 * t968
+            + 2.0 * t814 * t967 + 2.0 * t820 * t966 + t858 * t972 * t972
+            + t859 * t971 * t971 + t860 * t970 * t970 + t861 * t969 * t969
+            + t862 * t968 * t968 + t863 * t967 * t967 + t864 * t966 * t966,
+        t755 * t972 - s2_10 - s3_9 + t791 * t971 + t797 * t970 + t803 * t969
+            + t809 * t968 + t815 * t967 + t821 * t966 + t786 * t984 + t790 * t983
+            + t796 * t982 + t802 * t981 + t808 * t980 + t814 * t979 + t820 * t978
+            + t858 * t972 * t984 + t859 * t971 * t983 + t860 * t970 * t982
+            + t861 * t969 * t981 + t862 * t968 * t980 + t863 * t967 * t979
+            + t864 * t966 * t978,
+        t680 * t972 - s2_11 - s4_9 + t792 * t971 + t798 * t970 + t804 * t969
+            + t810 * t968 + t816 * t967 + t822 * t966 + t786 * t996 + t790 * t995
+            + t796 * t994 + t802 * t993 + t808 * t992 + t814 * t991 + t820 * t990
+            + t858 * t972 * t996 + t859 * t971 * t995 + t860 * t970 * t994
+            + t861 * t969 * t993 + t862 * t968 * t992 + t863 * t967 * t991
+            + t864 * t966 * t990,
+        t598 * t972 - s2_12 - s5_9 + t793 * t971 + t799 * t970 + t805 * t969
+            + t811 * t968 + t817 * t967 + t823 * t966 + t786 * t1008 + t790 * t1007
+            + t796 * t1006 + t802 * t1005 + t808 * t1004 + t814 * t1003 + t820 * t1002
+            + t858 * t972 * t1008 + t859 * t971 * t1007 + t860 * t970 * t1006
+            + t861 * t969 * t1005 + t862 * t968 * t1004 + t863 * t967 * t1003
+            + t864 * t966 * t1002,
+        t516 * t972 - s2_13 - s6_9 + t794 * t971 + t800 * t970 + t806 * t969
+            + t812 * t968 + t818 * t967 + t824 * t966 + t786 * t1020 + t790 * t1019
+            + t796 * t1018 + t802 * t1017 + t808 * t1016 + t814 * t1015 + t820 * t1014
+            + t858 * t972 * t1020 + t859 * t971 * t1019 + t860 * t970 * t1018
+            + t861 * t969 * t1017 + t862 * t968 * t1016 + t863 * t967 * t1015
+            + t864 * t966 * t1014,
+        t434 * t972 - s2_14 - s7_9 + t795 * t971 + t801 * t970 + t807 * t969
+            + t813 * t968 + t819 * t967 + t786 * t1032 + t790 * t1031 + t796 * t1030
+            + t802 * t1029 + t808 * t1028 + t814 * t1027 + t820 * t1026
+            + t858 * t972 * t1032 + t859 * t971 * t1031 + t860 * t970 * t1030
+            + t861 * t969 * t1029 + t862 * t968 * t1028 + t863 * t967 * t1027
+            + t864 * t966 * t1026,
+        2.0 * t755 * t984 - 2.0 * s3_10 - p.q_weight[9] + 2.0 * t791 * t983
+            + 2.0 * t797 * t982 + 2.0 * t803 * t981 + 2.0 * t809 * t980
+            + 2.0 * t815 * t979 + 2.0 * t821 * t978 + t858 * t984 * t984
+            + t859 * t983 * t983 + t860 * t982 * t982 + t861 * t981 * t981
+            + t862 * t980 * t980 + t863 * t979 * t979 + t864 * t978 * t978,
+        t680 * t984 - s3_11 - s4_10 + t792 * t983 + t798 * t982 + t804 * t981
+            + t810 * t980 + t816 * t979 + t822 * t978 + t755 * t996 + t791 * t995
+            + t797 * t994 + t803 * t993 + t809 * t992 + t815 * t991 + t821 * t990
+            + t858 * t984 * t996 + t859 * t983 * t995 + t860 * t982 * t994
+            + t861 * t981 * t993 + t862 * t980 * t992 + t863 * t979 * t991
+            + t864 * t978 * t990,
+        t598 * t984 - s3_12 - s5_10 + t793 * t983 + t799 * t982 + t805 * t981
+            + t811 * t980 + t817 * t979 + t823 * t978 + t755 * t1008 + t791 * t1007
+            + t797 * t1006 + t803 * t1005 + t809 * t1004 + t815 * t1003 + t821 * t1002
+            + t858 * t984 * t1008 + t859 * t983 * t1007 + t860 * t982 * t1006
+            + t861 * t981 * t1005 + t862 * t980 * t1004 + t863 * t979 * t1003
+            + t864 * t978 * t1002,
+        t516 * t984 - s3_13 - s6_10 + t794 * t983 + t800 * t982 + t806 * t981
+            + t812 * t980 + t818 * t979 + t824 * t978 + t755 * t1020 + t791 * t1019
+            + t797 * t1018 + t803 * t1017 + t809 * t1016 + t815 * t1015 + t821 * t1014
+            + t858 * t984 * t1020 + t859 * t983 * t1019 + t860 * t982 * t1018
+            + t861 * t981 * t1017 + t862 * t980 * t1016 + t863 * t979 * t1015
+            + t864 * t978 * t1014,
+        t434 * t984 - s3_14 - s7_10 + t795 * t983 + t801 * t982 + t807 * t981
+            + t813 * t980 + t819 * t979 + t755 * t1032 + t791 * t1031 + t797 * t1030
+            + t803 * t1029 + t809 * t1028 + t815 * t1027 + t821 * t1026
+            + t858 * t984 * t1032 + t859 * t983 * t1031 + t860 * t982 * t1030
+            + t861 * t981 * t1029 + t862 * t980 * t1028 + t863 * t979 * t1027
+            + t864 * t978 * t1026,
+        2.0 * t680 * t996 - 2.0 * s4_11 - p.q_weight[10] + 2.0 * t792 * t995
+            + 2.0 * t798 * t994 + 2.0 * t804 * t993 + 2.0 * t810 * t992
+            + 2.0 * t816 * t991 + 2.0 * t822 * t990 + t858 * t996 * t996
+            + t859 * t995 * t995 + t860 * t994 * t994 + t861 * t993 * t993
+            + t862 * t992 * t992 + t863 * t991 * t991 + t864 * t990 * t990,
+        t598 * t996 - s4_12 - s5_11 + t793 * t995 + t799 * t994 + t805 * t993
+            + t811 * t992 + t817 * t991 + t823 * t990 + t680 * t1008 + t792 * t1007
+            + t798 * t1006 + t804 * t1005 + t810 * t1004 + t816 * t1003 + t822 * t1002
+            + t858 * t996 * t1008 + t859 * t995 * t1007 + t860 * t994 * t1006
+            + t861 * t993 * t1005 + t862 * t992 * t1004 + t863 * t991 * t1003
+            + t864 * t990 * t1002,
+        t516 * t996 - s4_13 - s6_11 + t794 * t995 + t800 * t994 + t806 * t993
+            + t812 * t992 + t818 * t991 + t824 * t990 + t680 * t1020 + t792 * t1019
+            + t798 * t1018 + t804 * t1017 + t810 * t1016 + t816 * t1015 + t822 * t1014
+            + t858 * t996 * t1020 + t859 * t995 * t1019 + t860 * t994 * t1018
+            + t861 * t993 * t1017 + t862 * t992 * t1016 + t863 * t991 * t1015
+            + t864 * t990 * t1014,
+        t434 * t996 - s4_14 - s7_11 + t795 * t995 + t801 * t994 + t807 * t993
+            + t813 * t992 + t819 * t991 + t680 * t1032 + t792 * t1031 + t798 * t1030
+            + t804 * t1029 + t810 * t1028 + t816 * t1027 + t822 * t1026
+            + t858 * t996 * t1032 + t859 * t995 * t1031 + t860 * t994 * t1030
+            + t861 * t993 * t1029 + t862 * t992 * t1028 + t863 * t991 * t1027
+            + t864 * t990 * t1026,
+        2.0 * t598 * t1008 - 2.0 * s5_12 - p.q_weight[11] + 2.0 * t793 * t1007
+            + 2.0 * t799 * t1006 + 2.0 * t805 * t1005 + 2.0 * t811 * t1004
+            + 2.0 * t817 * t1003 + 2.0 * t823 * t1002 + t858 * t1008 * t1008
+            + t859 * t1007 * t1007 + t860 * t1006 * t1006 + t861 * t1005 * t1005
+            + t862 * t1004 * t1004 + t863 * t1003 * t1003 + t864 * t1002 * t1002,
+        t516 * t1008 - s5_13 - s6_12 + t794 * t1007 + t800 * t1006 + t806 * t1005
+            + t812 * t1004 + t818 * t1003 + t824 * t1002 + t598 * t1020 + t793 * t1019
+            + t799 * t1018 + t805 * t1017 + t811 * t1016 + t817 * t1015 + t823 * t1014
+            + t858 * t1008 * t1020 + t859 * t1007 * t1019 + t860 * t1006 * t1018
+            + t861 * t1005 * t1017 + t862 * t1004 * t1016 + t863 * t1003 * t1015
+            + t864 * t1002 * t1014,
+        t434 * t1008 - s5_14 - s7_12 + t795 * t1007 + t801 * t1006 + t807 * t1005
+            + t813 * t1004 + t819 * t1003 + t598 * t1032 + t793 * t1031 + t799 * t1030
+            + t805 * t1029 + t811 * t1028 + t817 * t1027 + t823 * t1026
+            + t858 * t1008 * t1032 + t859 * t1007 * t1031 + t860 * t1006 * t1030
+            + t861 * t1005 * t1029 + t862 * t1004 * t1028 + t863 * t1003 * t1027
+            + t864 * t1002 * t1026,
+        2.0 * t516 * t1020 - 2.0 * s6_13 - p.q_weight[12] + 2.0 * t794 * t1019
+            + 2.0 * t800 * t1018 + 2.0 * t806 * t1017 + 2.0 * t812 * t1016
+            + 2.0 * t818 * t1015 + 2.0 * t824 * t1014 + t858 * t1020 * t1020
+            + t859 * t1019 * t1019 + t860 * t1018 * t1018 + t861 * t1017 * t1017
+            + t862 * t1016 * t1016 + t863 * t1015 * t1015 + t864 * t1014 * t1014,
+        t434 * t1020 - s6_14 - s7_13 + t795 * t1019 + t801 * t1018 + t807 * t1017
+            + t813 * t1016 + t819 * t1015 + t516 * t1032 + t794 * t1031 + t800 * t1030
+            + t806 * t1029 + t812 * t1028 + t818 * t1027 + t824 * t1026
+            + t858 * t1020 * t1032 + t859 * t1019 * t1031 + t860 * t1018 * t1030
+            + t861 * t1017 * t1029 + t862 * t1016 * t1028 + t863 * t1015 * t1027
+            + t864 * t1014 * t1026,
+        2.0 * t434 * t1032 - 2.0 * s7_14 - p.q_weight[13] + 2.0 * t795 * t1031
+            + 2.0 * t801 * t1030 + 2.0 * t807 * t1029 + 2.0 * t813 * t1028
+            + 2.0 * t819 * t1027 + t858 * t1032 * t1032 + t859 * t1031 * t1031
+            + t860 * t1030 * t1030 + t861 * t1029 * t1029 + t862 * t1028 * t1028
+            + t863 * t1027 * t1027 + t864 * t1026 * t1026,
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -11203,723 +7757,481 @@ pub fn control(
     let s13_13 = s[102];
     let s13_14 = s[103];
     let s14_14 = s[104];
-    let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = q7.cos();
-    let t11 = q7.sin();
-    let t12 = p.o7x * t9;
-    let t13 = p.c2y * p.c2y;
-    let t14 = p.c2x * p.c2x;
-    let t15 = p.c3y * p.c3y;
-    let t16 = p.c3x * p.c3x;
-    let t17 = p.m3 * (t15 + t16);
-    let t18 = p.o4x * t4;
-    let t19 = p.o3y * t4;
-    let t20 = p.o4x * t5;
-    let t21 = p.c4y * p.c4y;
-    let t22 = p.c4x * p.c4x;
-    let t23 = p.c5x * t6;
-    let t24 = p.c5y * p.c5y;
-    let t25 = p.c5x * p.c5x;
-    let t26 = p.m5 * (t24 + t25);
-    let t27 = p.o5x * t6 * t8;
-    let t28 = p.o5y * t9;
-    let t29 = p.o5y * t8;
-    let t30 = p.c6y * p.c6y;
-    let t31 = p.c6x * p.c6x;
-    let t32 = p.m6 * (t30 + t31);
-    let t33 = p.o7x * t10;
-    let t34 = p.c7x * t10;
-    let t35 = p.c7y * t11;
-    let t36 = p.c7y * p.c7y;
-    let t37 = p.c7x * p.c7x;
-    let t38 = p.m7 * (t36 + t37);
-    let t39 = p.c7z * p.c7z;
-    let t40 = p.m6 * p.c6x * p.c6y;
-    let t41 = p.m5 * (t25 - t24);
-    let t42 = p.c6z * p.c6z;
-    let t43 = p.m6 * (t31 - t42);
-    let t44 = p.m7 * p.c7y * (-p.c7x - t33);
-    let t45 = p.m6 * p.c6x * p.c6z;
-    let t46 = p.c7x * t11;
-    let t47 = p.c7y * t10;
-    let t48 = -t46 - t47;
-    let t49 = p.m6 * p.c6y * p.c6z;
-    let t50 = p.m5 * p.c5x * p.c5y;
-    let t51 = p.m5 * p.c5y;
-    let t52 = p.m6 * p.c6z;
-    let t53 = p.m7 * t48 + t51 - t52;
-    let t54 = p.o5x * t53;
-    let t55 = p.o5x * (-p.o5x - 2.0 * t23);
-    let t56 = p.o5y * (p.o5y + 2.0 * p.c5z);
-    let t57 = p.c5z * p.c5z;
-    let t58 = p.m6 * p.c6y;
-    let t59 = p.m7 * p.c7z;
-    let t60 = t58 - t59;
-    let t61 = p.o5y * t60;
-    let t62 = p.m6 * p.c6x;
-    let t63 = p.m7 * (t35 - p.o7x - t34) - t62;
-    let t64 = p.o5x * t63;
-    let t65 = t46 + t47;
-    let t66 = p.o5y * t53;
-    let t67 = p.m5 * p.c5y * p.c5z;
-    let t68 = -p.m5 - p.m6 - p.m7;
-    let t69 = p.o5y * t68;
-    let t70 = t59 - t58;
-    let t71 = p.m5 * p.c5z;
-    let t72 = p.m4 * p.c4x * p.c4y;
-    let t73 = p.m4 * p.c4y;
-    let t74 = p.m5 * (t24 - t25);
-    let t75 = p.m6 * (t42 - t31);
-    let t76 = p.m7 * p.c7y * (p.c7x + t33);
-    let t77 = t52 - t51 + p.m7 * t65;
-    let t78 = p.o4x * t4 * t77;
-    let t79 = p.o5x * t77;
-    let t80 = p.m4 * p.c4x;
-    let t81 = p.c4z * p.c4z;
-    let t82 = p.o5y * t77;
-    let t83 = p.o5x * t4 * t53;
-    let t84 = p.m4 * p.c4x * p.c4z;
-    let t85 = p.m3 * p.c3x * p.c3y;
-    let t86 = p.o5y * (-p.o5y - 2.0 * p.c5z);
-    let t87 = p.o5y * t70;
-    let t88 = t62 + p.m7 * (p.o7x + t34 - t35);
-    let t89 = p.o5x * t88;
-    let t90 = p.m5 + p.m6 + p.m7;
-    let t91 = p.o5y * t90;
-    let t92 = p.o4x * t4 * t53;
-    let t93 = p.o5x * p.o5x;
-    let t94 = p.o5y * p.o5y;
-    let t95 = p.o3y * p.o3y;
-    let t96 = p.o4x * p.o4x;
-    let t97 = p.o3y * (p.o3y - 2.0 * p.c3z);
-    let t98 = p.c3z * p.c3z;
-    let t99 = p.o3y * t4 * t60;
-    let t100 = p.m3 * p.c3y - p.m4 * p.c4z;
-    let t101 = p.o3y * t100;
-    let t102 = p.m4 * p.c4y * p.c4z;
-    let t103 = t102 - p.i4yz;
-    let t104 = t4 * t103;
-    let t105 = p.m3 * p.c3y * p.c3z;
-    let t106 = p.o7x * (p.o7x + 2.0 * t34 - 2.0 * t35);
-    let t107 = p.m6 * (t31 + t42);
-    let t108 = p.o5x * t4 * t77;
-    let t109 = p.o3y * t4 * t70;
-    let t110 = p.o5x * t60;
-    let t111 = p.o3y * t70;
-    let t112 = p.o5x * t70;
-    let t113 = p.o4x * t70;
-    let t114 = t19 - p.o5y + t20;
-    let t115 = p.i4yz - t102;
-    let t116 = t5 * t115;
-    let t117 = t4 * t115;
-    let t118 = p.o5x * t6 * t70;
-    let t119 = p.o5x - p.o3y * t5 + t18;
-    let t120 = t5 * t103;
-    let t121 = p.o5x * t6 * t60;
-    let t122 = p.m7 * (t36 + t37 + t106);
-    let t123 = t35 - t34;
-    let t124 = p.i7yy - p.i7xx + p.m7 * (t37 - t36);
-    let t125 = t11 * t124;
-    let t126 = p.m7 * p.c7x * p.c7y;
-    let t127 = t126 - p.i7xy;
-    let t128 = t10 * t127;
-    let t129 = p.o7x * p.m7 * p.c7y;
-    let t130 = t11 * (t125 + 2.0 * t128 + 2.0 * t129);
-    let t131 = p.o7x * (-p.o7x - 2.0 * t34);
-    let t132 = p.i6xx - p.i6yy + p.i7xx - p.i7zz + p.m6 * (t30 - t31) + t130
-        + p.m7 * (t39 - t37 + t131);
-    let t133 = t9 * t132;
-    let t134 = p.m7 * p.c7x * p.c7z;
-    let t135 = t134 - p.i7xz;
-    let t136 = t10 * t135;
-    let t137 = p.m7 * p.c7y * p.c7z;
-    let t138 = p.i7yz - t137;
-    let t139 = t11 * t138;
-    let t140 = p.o7x * p.m7 * p.c7z;
-    let t141 = p.i6xy - t40 + t136 + t139 + t140;
-    let t142 = t8 * t141;
-    let t143 = t133 + 2.0 * t142;
-    let t144 = t9 * t143;
-    let t145 = p.i7xx - p.i7yy + p.m7 * (t36 - t37);
-    let t146 = t11 * t145;
-    let t147 = p.i7xy - t126;
-    let t148 = t10 * t147;
-    let t149 = t11 * (t146 - t129 + 2.0 * t148);
-    let t150 = p.o7x * (p.o7x + 2.0 * t34);
-    let t151 = p.m7 * (t37 - t36 + t150);
-    let t152 = p.i5yy - p.i5xx - p.i6xx + p.i6zz - p.i7xx + p.i7yy + t41 + t43 + t144
-        + 2.0 * t149 + t151;
-    let t153 = t7 * t152;
-    let t154 = t10 * t145;
-    let t155 = t11 * t127;
-    let t156 = p.o7x * p.m7 * p.c7x;
-    let t157 = p.i6xz + p.i7xy + t44 - t45 + t11 * (t154 + 2.0 * t155 - t156);
-    let t158 = t8 * t157;
-    let t159 = t10 * t138;
-    let t160 = p.i7xz - t134;
-    let t161 = t11 * t160;
-    let t162 = t49 - p.i6yz + t159 + t161;
-    let t163 = t9 * t162;
-    let t164 = t50 - p.i5xy + t158 + t163;
-    let t165 = t6 * t164;
-    let t166 = t11 * (t146 - 2.0 * t129 + 2.0 * t148);
-    let t167 = p.i6yy - p.i6xx - p.i7xx + p.i7zz + p.m6 * (t31 - t30) + t166
-        + p.m7 * (t37 - t39 + t150);
-    let t168 = t9 * t167;
-    let t169 = t10 * t160;
-    let t170 = t137 - p.i7yz;
-    let t171 = t11 * t170;
-    let t172 = t40 - p.i6xy - t140 + t169 + t171;
-    let t173 = t8 * t172;
-    let t174 = p.o5y * t88;
-    let t175 = t11 * (t125 + 2.0 * t128 + 2.0 * p.m7 * p.c7y * (p.o7x + t27));
-    let t176 = p.m7 * (-p.o7x - t34) - t62;
-    let t177 = t8 * (t61 + p.o5x * t6 * t176);
-    let t178 = p.i4xx - p.i4yy + p.i5xx - p.i5zz + p.i6xx - p.i6yy + p.i7xx - p.i7zz
-        + p.m5 * (t55 - t25 + t56 + t57) + p.m4 * (t21 - t22)
-        + t7 * (2.0 * t54 + t153 + 2.0 * t165)
-        + 2.0 * t9 * (t121 + t168 + 2.0 * t173 + t174) + t175 + 2.0 * t177
-        + p.m7 * (t39 - t37 - t93 + t94 + t131) + p.m6 * (t30 - t31 - t93 + t94);
-    let t179 = t8 * t132;
-    let t180 = t9 * t172;
-    let t181 = t61 + t179 + 2.0 * t180;
-    let t182 = t6 * t181;
-    let t183 = t7 * t157;
-    let t184 = p.o5y * t63;
-    let t185 = p.o5y * t8 * t63;
-    let t186 = p.m5 * p.c5x * (-p.o5y - p.c5z);
-    let t187 = p.i5xz + p.i6xy - t40 + t136 + t139 + t140 + t185 + t186;
-    let t188 = t6 * t187;
-    let t189 = t10 * t170;
-    let t190 = t11 * t135;
-    let t191 = p.i6yz - t49 + t189 + t190;
-    let t192 = t8 * t191;
-    let t193 = t7 * (t66 - p.i5yz + t67 + t192);
-    let t194 = p.o5x * t8 * t70;
-    let t195 = p.o5x * (t69 - t71);
-    let t196 = p.i4xy - t72 + t9 * (t64 + t182 + t183) + t188 + t193 + t194 + t195;
-    let t197 = p.o4x * t9 * t63;
-    let t198 = p.o4x * t8 * t70;
-    let t199 = t69 - t71 - t73;
-    let t200 = p.o4x * t199;
-    let t201 = t5 * t178 + 2.0 * t4 * t196 + 2.0 * t197 + 2.0 * t198 + 2.0 * t200;
-    let t202 = t5 * t201;
-    let t203 = t168 + 2.0 * t173;
-    let t204 = t11 * (t125 + 2.0 * t128 + t129);
-    let t205 = p.m7 * (t36 - t37 + t131);
-    let t206 = p.i5xx - p.i5yy + p.i6xx - p.i6zz + p.i7xx - p.i7yy + t74 + t75
-        + t9 * t203 + 2.0 * t204 + t205;
-    let t207 = t7 * t206;
-    let t208 = t10 * t124;
-    let t209 = t11 * t147;
-    let t210 = t45 - p.i6xz - p.i7xy + t76 + t11 * (t156 + t208 + 2.0 * t209);
-    let t211 = t8 * t210;
-    let t212 = t9 * t191;
-    let t213 = p.i5xy - t50 + t211 + t212;
-    let t214 = t6 * t213;
-    let t215 = t9 * (t133 + 2.0 * t142 + 2.0 * t6 * (t112 + p.o4x * t4 * t70));
-    let t216 = p.o4x * t4 * t88;
-    let t217 = p.o5x * t90;
-    let t218 = t80 + t217;
-    let t219 = p.o4x * t218;
-    let t220 = p.i3yy - p.i3xx - p.i4xx + p.i4zz - p.i5xx + p.i5yy - p.i6xx + p.i6zz
-        - p.i7xx + p.i7yy + p.m3 * (t16 - t15) + 2.0 * t149 + t202
-        + 2.0 * t7 * (t78 + t79 + t207 + 2.0 * t214) + t215
-        + 2.0 * t6 * (t8 * (t89 + t216) + p.m5 * p.c5x * (p.o5x + t18))
-        + 2.0 * p.o4x * t4 * t218 + p.m7 * (t37 - t36 + t93 + t96 + t150)
-        + p.m5 * (t25 - t24 + t93 + t96) + p.m6 * (t31 - t42 + t93 + t96)
-        + p.m4 * (t22 - t81 + t96);
-    let t221 = p.o5x * t8 * t88;
-    let t222 = p.o5x * t9 * t70;
-    let t223 = p.o5x * p.m5 * p.c5x;
-    let t224 = t6 * t152 + 2.0 * t7 * t213 + t221 + t222 + t223;
-    let t225 = t4 * t224;
-    let t226 = p.i5xz + p.i6xy - t40 + t136 + t139 + t140 + t185 + t186 + t9 * t181;
-    let t227 = t5 * t226;
-    let t228 = p.o4x * t8 * t88;
-    let t229 = p.o4x * t9 * t70;
-    let t230 = p.o4x * p.m5 * p.c5x;
-    let t231 = t9 * t210;
-    let t232 = t8 * t162;
-    let t233 = p.i5yz - t67 + t82 + t231 + t232;
-    let t234 = t5 * t233;
-    let t235 = p.o4x * t53 + t83 + t234;
-    let t236 = p.i4xz - p.i5xy + t50 - t84 + t158 + t163;
-    let t237 = t4 * t236;
-    let t238 = p.o4x * p.m4 * p.c4z;
-    let t239 = t7 * (2.0 * t79 + t207 + 2.0 * t214);
-    let t240 = t62 + p.m7 * (p.o7x + t34);
-    let t241 = p.i4yy - p.i4xx - p.i5xx + p.i5zz - p.i6xx + p.i6yy - p.i7xx + p.i7zz
-        + p.m5 * (t25 - t57 + p.o5x * (p.o5x + 2.0 * t23) + t86) + p.m4 * (t22 - t21)
-        + t239 + 2.0 * t9 * (t118 + t133 + 2.0 * t142 + t184)
-        + t11 * (t146 + 2.0 * t148 + 2.0 * p.m7 * p.c7y * (-p.o7x - t27))
-        + 2.0 * t8 * (t87 + p.o5x * t6 * t240) + p.m7 * (t37 - t39 + t93 - t94 + t150)
-        + p.m6 * (t31 - t30 + t93 - t94);
-    let t242 = t5 * t241;
-    let t243 = t8 * t167;
-    let t244 = t9 * t141;
-    let t245 = t87 + t243 + 2.0 * t244;
-    let t246 = t6 * t245;
-    let t247 = t7 * t210;
-    let t248 = p.o5y * t8 * t88;
-    let t249 = p.m5 * p.c5x * (p.o5y + p.c5z);
-    let t250 = t6 * (t40 - p.i5xz - p.i6xy - t140 + t169 + t171 + t248 + t249);
-    let t251 = t7 * (p.i5yz - t67 + t82 + t232);
-    let t252 = p.o5x * t8 * t60;
-    let t253 = p.o5x * (t71 + t91);
-    let t254 = t72 - p.i4xy + t9 * (t89 + t246 + t247) + t250 + t251 + t252 + t253;
-    let t255 = t4 * t254;
-    let t256 = p.o3y * t8 * t63;
-    let t257 = p.o3y * p.m5 * p.c5x;
-    let t258 = t6 * (t256 + p.o3y * t9 * t60 - t257);
-    let t259 = p.o3y * t7 * t53;
-    let t260 = p.o4x * t9 * t88;
-    let t261 = p.o4x * t8 * t60;
-    let t262 = t71 + t73 + t91;
-    let t263 = p.o4x * t262;
-    let t264 = p.o5x * t68;
-    let t265 = t264 - t80;
-    let t266 = p.o3y * t265;
-    let t267 = p.o3y * t199;
-    let t268 = p.m5 * p.c5x * t6;
-    let t269 = t264 - t80 - t268;
-    let t270 = t6 * (t228 + t229 + t230);
-    let t271 = p.o4x * t7 * t77;
-    let t272 = p.o3y * t9 * t88;
-    let t273 = p.o3y * t8 * t60;
-    let t274 = p.o3y * t262;
-    let t275 = t219 + t4 * t241 + 2.0 * t5 * t196 + t270 + t271 + t272 + t273 + t274;
-    let t276 = t9 * (t89 + t216 + t247 + t6 * (t87 + t99 + t243 + 2.0 * t244));
-    let t277 = t4 * (t259 + t263 + t8 * (p.o4x * t60 + p.o3y * t6 * t63) + p.o3y * t269);
-    let t278 = p.m3 * p.c3x;
-    let t279 = p.o4x * (-p.m4 - p.m5 - p.m6 - p.m7) - t278;
-    let t280 = p.o3y * t279;
-    let t281 = p.m3 * p.c3x * p.c3z;
-    let t282 = p.o5x * t8 * t63;
-    let t283 = p.o5x * t9 * t60;
-    let t284 = t6 * t206 - t223 + 2.0 * t7 * t164 + t282 + t283;
-    let t285 = p.o3y * t8 * t88;
-    let t286 = p.o3y * t9 * t70;
-    let t287 = t257 + t285 + t286;
-    let t288 = p.o3y * t53 + p.o5x * t5 * t77 + t4 * t233;
-    let t289 = p.i5xy - p.i4xz - t50 + t84 + t211 + t212;
-    let t290 = t5 * t289;
-    let t291 = p.i3yz + t101 + t104 - t105
-        + t7 * (t257 + t5 * t284 + t4 * t226 + t285 + t286) + t6 * t288 + t290;
-    let t292 = t6 * (t228 + t230);
-    let t293 = t4 * (t219 + t271 + t292);
-    let t294 = t6 * (t221 + t223);
-    let t295 = p.o5x * t7 * t77;
-    let t296 = p.m7 * (t36 + t37 + t93 + t96 + t106);
-    let t297 = p.m5 * (t24 + t25 + t93 + t96);
-    let t298 = p.m6 * (t31 + t42 + t93 + t96);
-    let t299 = p.m4 * (t22 + t81 + t96);
-    let t300 = t4 * t284;
-    let t301 = t40 - p.i5xz - p.i6xy - t140 + t169 + t171 + t248 + t249 + t9 * t245;
-    let t302 = t5 * t301;
-    let t303 = p.o4x * t8 * t63;
-    let t304 = p.o4x * t9 * t60;
-    let t305 = t9 * t157;
-    let t306 = t66 - p.i5yz + t67 + t192 + t305;
-    let t307 = t5 * t306;
-    let t308 = t4 * t289;
-    let t309 = p.i3xy - t85 + t116 + t238 + t7 * (t300 - t230 + t302 + t303 + t304)
-        + t6 * (p.o4x * t77 + t108 + t307) + t308;
-    let t310 = t6 * (t303 - t230 + t304);
-    let t311 = p.o3y * t9 * t63;
-    let t312 = p.o3y * t8 * t70;
-    let t313 = p.o4x * t265;
-    let t314 = p.o4x * t4 * t63;
-    let t315 = p.o3y * t7 * t77;
-    let t316 = t278 + p.o4x * (p.m4 + p.m5 + p.m6 + p.m7);
-    let t317 = p.i3xz + p.i4xy - t72 + t188 + t193 + t194 + t195 - t281
-        + t5
-            * (t267 + t4 * t178 + 2.0 * t5 * t254 + t310 + p.o4x * t7 * t53 + t311 + t312
-                + t313)
-        + t9 * (t64 + t183 + t6 * (t61 + t109 + t179 + 2.0 * t180) + t314)
-        + t4
-            * (t200 + t8 * (t113 + p.o3y * t6 * t88) + t315
-                + p.o3y * (t80 + t217 + t268)) + p.o3y * t316;
-    let t318 = t7 * t162;
-    let t319 = 2.0 * t54 + t92 + t153 + 2.0 * t165 + p.o3y * t5 * t77;
-    let t320 = p.o5y * t9 * t176;
-    let t321 = p.o5y * t8 * t70;
-    let t322 = t4 * (t272 + t273 + t274 + t310 + t313) - p.i4zz - p.i5yy - p.i6zz
-        - p.i7yy + t5 * (t260 + t261 + t263 + t6 * t287 + p.o3y * t218)
-        + t11 * (t125 + 2.0 * t128 + 2.0 * p.m7 * p.c7y * (p.o7x + t27 + t28))
-        + 2.0 * t6 * (t283 - t223 + p.o5x * t8 * t176) + 2.0 * t320 + 2.0 * t321
-        + p.m7 * (t131 - t37 - t39 - t93 - t94) + p.m5 * (t86 - t25 - t57 - t93)
-        + p.m6 * (-t30 - t31 - t93 - t94) + p.m4 * (-t21 - t22);
-    let t323 = t7 * (t5 * t224 + t4 * t301);
-    let t324 = t6 * (p.o5x * t5 * t53 + t4 * t306);
-    let t325 = t5 * t236;
-    let t326 = t118 + t133 + 2.0 * t142;
-    let t327 = p.i5zz + p.i6yy + p.i7zz + t26 + t107 + t122 + t294 + t295;
-    let t328 = t184 + p.o3y * t4 * t88 + p.o4x * t5 * t88;
-    let t329 = t7
-        * (p.i5xz + p.i6xy - t40 + p.m5 * p.c5x * (t19 - p.o5y - p.c5z + t20) + t136
-            + t139 + t140 + t9 * (t61 + t109 + t179 + 2.0 * t180 + p.o4x * t5 * t70)
-            + t8 * t328)
-        + t6 * (p.i5yz - t67 + t82 + t231 + t232 + p.o3y * t4 * t53 + p.o4x * t5 * t53);
-    let t330 = t182 + t183;
-    let t331 = t9 * (p.o4x * t6 * t70 + t5 * t330 + t4 * t326);
-    let t332 = t188 + t193;
-    let t333 = t5 * t332;
-    let t334 = t4 * t327;
-    let t335 = p.m7 * (t131 - t37 - t39);
-    let t336 = p.m6 * (-t30 - t31);
-    let t337 = t211 + t212;
-    let t338 = p.o5x * p.c7y * t7;
-    let t339 = p.o7x * p.c7x;
-    let t340 = t9
-        * (p.i6xz + p.i7xy + t44 - t45 + t11 * (t154 + 2.0 * t155 + p.m7 * (t338 - t339))
-            + p.o5x * t7 * t176) + t8 * (p.i6yz - t49 + t189 + t190 + p.o5x * t7 * t70);
-    let t341 = p.o4x * t4 * t60;
-    let t342 = t6
-        * (t130 - p.i6zz - p.i7yy + t335 + t336 + t9 * t328
-            + t8 * (t87 + t99 + p.o4x * t5 * t60))
-        + t8 * (t64 + t183 + t314 + p.o3y * t5 * t88)
-        + t9 * (t110 + t318 + t341 + p.o3y * t5 * t70);
-    let t343 = p.o5y * t9 * t240;
-    let t344 = p.o5y * t8 * t60;
-    let t345 = p.m7 * (t37 + t39 + t150);
-    let t346 = p.i6zz + p.i7yy + t32
-        + t11 * (t146 + 2.0 * t148 + p.m7 * p.c7y * (-2.0 * p.o7x - t28)) + t343 + t344
-        + t345;
-    let t347 = t7 * t346 + t6 * (t158 + t163);
-    let t348 = t5 * t347;
-    let t349 = t4 * t340;
-    let t350 = t7 * (t197 + t198);
-    let t351 = p.m7 * (p.o7x * t123 - t36 - t37);
-    let t352 = t351 - p.i7zz;
-    let t353 = t136 + t139;
-    let t354 = t9 * t352 + t8 * t353 + p.o5y * p.m7 * t123;
-    let t355 = p.c7z - t29;
-    let t356 = t169 + t171;
-    let t357 = t9 * t356;
-    let t358 = t8 * (t351 - p.i7zz + p.o5x * p.m7 * t7 * t48) + t357
-        + p.o5x * p.m7 * t6 * t123;
-    let t359 = t34 - t35;
-    let t360 = t7
-        * (t10 * (t8 * t160 + p.m7 * p.c7x * (p.o5y + t12 - t19 - t20))
-            + t11 * (t8 * t170 + p.m7 * p.c7y * (t19 - p.o5y - t12 + t20))
-            + t9 * (p.i7zz + t38))
-        + t6
-            * (t189 + t190
-                + t8 * (p.m7 * p.c7y * t10 * t114 + p.m7 * p.c7x * t11 * t114))
-        + t9 * (p.m7 * p.c7y * t10 * t119 + p.m7 * p.c7x * t11 * t119);
-    let t361 = p.m7 * (t36 + t37 + p.o7x * t359);
-    let t362 = t29 - p.c7z;
-    let t363 = t10 * (p.i7yz + p.m7 * p.c7y * t362)
-        + t11 * (p.i7xz + p.m7 * p.c7x * t362);
-    let t364 = t6 * (t9 * (p.i7zz + t361) + t8 * t356 + p.o5y * p.m7 * t359) + t7 * t363;
-    let t365 = t5 * t364;
-    let t366 = t4 * t358;
-    let t367 = p.o4x * p.m7 * t6 * t123;
-    let t368 = p.o4x * p.m7 * t7 * t8 * t48;
-    let t369 = t11 * (t146 + 2.0 * t148 + 2.0 * p.m7 * p.c7y * (-p.o7x - t27 - t28));
-    let t370 = t6 * (t222 + t223 + p.o5x * t8 * t240);
-    let t371 = p.g * p.m5 * p.c5x;
-    let t372 = p.g * t8 * t63 + p.g * t9 * t60 - t371;
-    let t373 = t6 * t372 + p.g * t7 * t53 + p.g * t265;
-    let t374 = p.g * t9 * t88;
-    let t375 = p.g * t8 * t60;
-    let t376 = t374 + t375 + p.g * t262;
-    let t377 = p.g * t8 * t88;
-    let t378 = p.g * t9 * t70;
-    let t379 = t371 + t377 + t378;
-    let t380 = t7 * t379;
-    let t381 = p.g * t6 * t53;
-    let t382 = t380 + t381 + p.g * t100;
-    let t383 = p.g * t9 * t63;
-    let t384 = p.g * t8 * t70;
-    let t385 = t383 + t384 + p.g * t199;
-    let t386 = t6 * t379;
-    let t387 = p.g * t7 * t77;
-    let t388 = t386 + t387 + p.g * t218;
-    let t389 = t4 * t388;
-    let t390 = t5 * t385;
-    let t391 = t377 + t378;
-    let t392 = t383 + t384;
-    let t393 = p.i1zz + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz
-        + p.m1 * (p.c1y * p.c1y + p.c1x * p.c1x) + t17 + p.m2 * (t14 + p.c2z * p.c2z)
-        + t202 + t215
-        + t1
-            * (t1
-                * (p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
-                    + p.i6xx - p.i6yy + p.i7xx - p.i7zz + p.m3 * (t97 - t16 + t98)
-                    + p.m2 * (t13 - t14) + t175 + 2.0 * t177
-                    + t3
-                        * (t3 * t220
-                            + 2.0 * t2
-                                * (t85 - p.i3xy + t120
-                                    + t7 * (t225 + t227 + t228 + t229 + t230) + t6 * t235 + t237
-                                    - t238))
-                    + 2.0 * t5
-                        * (t242 + 2.0 * t255 + t258 + t259 + t260 + t261 + t263 + t266)
-                    + t7 * (2.0 * t54 + 2.0 * t92 + t153 + 2.0 * t165)
-                    + 2.0 * t9
-                        * (t121 + t168 + 2.0 * t173 + t174
-                            + t4 * (p.o3y * t63 + p.o4x * t6 * t60))
-                    + 2.0 * t4 * (t8 * (t111 + p.o4x * t6 * t63) + t267 + p.o4x * t269)
-                    + p.m5 * (t55 - t25 + t56 + t57 + t95 - t96)
-                    + p.m7 * (t39 - t37 - t93 + t94 + t95 - t96 + t131)
-                    + p.m6 * (t30 - t31 - t93 + t94 + t95 - t96)
-                    + p.m4 * (t21 - t22 + t95 - t96))
-                + 2.0 * t0
-                    * (p.i2xy - p.m2 * p.c2x * p.c2y
-                        + t2
-                            * (t72 - p.i3xz - p.i4xy + t250 + t251 + t252 + t253
-                                + t5 * t275 + t276 + t277 + t280 + t281) + t3 * t291))
-        + 2.0 * t293 + 2.0 * t294 + 2.0 * t295 + t296 + t297 + t298 + t299;
-    let t394 = 1.0 / t393;
-    let t395 = (t3 * (t1 * (t2 * t220 + 2.0 * t3 * t309) + t0 * t317)
-        + t7
-            * (t9
-                * (t0 * t2 * (t111 + t5 * (t110 + t6 * t203 + 2.0 * t318) + t4 * t181)
-                    + t1
-                        * (t113 + t4 * (t112 + t6 * t143 + 2.0 * t7 * t191) + t5 * t181))
-                + t0 * t2
-                    * (t257 + t285
-                        + t5
-                            * (t6
-                                * (p.i5xx - p.i5yy + p.i6xx - p.i6zz + p.i7xx - p.i7yy + t74
-                                    + t75 + 2.0 * t204 + t205) - t223 + t8 * (t64 + 2.0 * t183)
-                                + 2.0 * t7 * (t50 - p.i5xy)) + t4 * t187)
-                + t1
-                    * (t228 + t230
-                        + t4
-                            * (t223
-                                + t6
-                                    * (p.i5yy - p.i5xx - p.i6xx + p.i6zz - p.i7xx + p.i7yy + t41
-                                        + t43 + 2.0 * t149 + t151) + t8 * (t89 + 2.0 * t247)
-                                + 2.0 * t7 * (p.i5xy - t50)) + t5 * t187))
-        + t6 * (t0 * t2 * t288 + t1 * t235)
-        + t0
-            * (p.m2 * p.c2y * p.c2z - p.i2yz + t2 * (p.i3yz + t101 + t104 - t105 + t290))
-        + t1 * (t85 - p.i2xz - p.i3xy + p.m2 * p.c2x * p.c2z + t120 + t237 - t238))
-        * t394;
-    let t396 = (t5
-        * (t1
-            * (t2 * t275
-                + t3
-                    * (p.i5xy - p.i4xz - t50 + t84 + p.o5x * t6 * t77 + t211 + t212
-                        + t7 * t284)) + t0 * t201)
-        + t1
-            * (t2
-                * (t72 - p.i3xz - p.i4xy + t250 + t251 + t252 + t253 + t276 + t277 + t280
-                    + t281)
-                + t3
-                    * (p.i3yz + t101 - t105
-                        + t4 * (t102 - p.i4yz + t7 * t226 + t6 * t233) + t7 * t287
-                        + p.o3y * t6 * t53))
-        + t0
-            * (p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz + t17 + t215 + 2.0 * t293
-                + 2.0 * t294 + 2.0 * t295 + t296 + t297 + t298 + t299)) * t394;
-    let t397 = (t1
-        * (t7 * (t2 * (t300 + t302) + t3 * t319) + t3 * t322
-            + t2 * (t116 + t308 + t6 * (t108 + t307)))
-        + t0 * (t117 + t323 + t324 + t325)) * t394;
-    let t398 = (t1
-        * (t2
-            * (t259 + t9 * (p.o3y * t6 * t60 + t4 * (t246 + t247) + t5 * t326)
-                + t4 * (t250 + t251) + t5 * t327 + t6 * (t256 - t257)) + t3 * t329)
-        + t0 * (t271 + t292 + t331 + t333 + t334)) * t394;
-    let t399 = (t1
-        * (t2
-            * (t4
-                * (t7
-                    * (t320 - p.i6zz - p.i7yy + t321
-                        + t11 * (t125 + 2.0 * t128 + p.m7 * p.c7y * (2.0 * p.o7x + t28))
-                        + t335 + t336) + t6 * t337) + t5 * t340 + t7 * (t272 + t273))
-            + t3 * t342) + t0 * (t348 + t349 + t350)) * t394;
-    let t400 = (t1
-        * (t2
-            * (t4
-                * (t6 * t354
-                    + t7
-                        * (t10 * (p.m7 * p.c7y * t355 - p.i7yz)
-                            + t11 * (p.m7 * p.c7x * t355 - p.i7xz))) + t5 * t358
-                + p.o3y * p.m7 * t6 * t359 + p.o3y * p.m7 * t7 * t8 * t65) + t3 * t360)
-        + t0 * (t365 + t366 + t367 + t368)) * t394;
-    let t401 = p.i2zz + p.i3yy + p.i4zz + p.i5yy + p.i6zz + p.i7yy + p.m2 * (t13 + t14)
-        + p.m3 * (t16 + t97 + t98) + 2.0 * t343 + 2.0 * t344
-        + t3
-            * (t3
-                * (p.i3xx - p.i3yy + p.i4xx - p.i4zz + p.i5xx - p.i5yy + p.i6xx - p.i6zz
-                    + p.i7xx - p.i7yy + p.m3 * (t15 - t16) + 2.0 * t204
-                    + t5 * (t242 + 2.0 * t255 + 2.0 * t260 + 2.0 * t261 + 2.0 * t263)
-                    + 2.0 * t7 * (t54 + t92 + t153 + 2.0 * t165)
-                    + t9 * (t168 + 2.0 * t173 + 2.0 * t6 * (t110 + t341))
-                    + 2.0 * t6 * (t8 * (t64 + t314) + p.m5 * p.c5x * (-p.o5x - t18))
-                    + 2.0 * p.o4x * t4 * t265 + p.m7 * (t36 - t37 - t93 - t96 + t131)
-                    + p.m5 * (t24 - t25 - t93 - t96) + p.m6 * (t42 - t31 - t93 - t96)
-                    + p.m4 * (t81 - t22 - t96)) + 2.0 * t2 * t309)
-        + t7 * (2.0 * t78 + 2.0 * t79 + t207 + 2.0 * t214 + 2.0 * p.o3y * t5 * t53)
-        + 2.0 * t4 * (t219 + t267 + t270 + t311 + t312)
-        + 2.0 * t5 * (t197 + t198 + t200 + t258 + t266) + t369 + 2.0 * t370
-        + p.m7 * (t37 + t39 + t93 + t94 + t95 + t96 + t150)
-        + p.m5 * (t25 + t56 + t57 + t93 + t95 + t96)
-        + p.m6 * (t30 + t31 + t93 + t94 + t95 + t96) + p.m4 * (t21 + t22 + t95 + t96)
-        - t393 * t395 * t395;
-    let t402 = 1.0 / t401;
-    let t403 = t402 * (t3 * t317 + t2 * t291 - t393 * t395 * t396);
-    let t404 = t402
-        * (t7 * (t3 * (t225 + t227) + t2 * t319) + t2 * t322
-            + t3 * (t120 + t237 + t6 * (t83 + t234)) - t393 * t395 * t397);
-    let t405 = t402
-        * (t3
-            * (t315
-                + t9 * (p.o3y * t6 * t70 + t4 * t330 + t5 * (t121 + t168 + 2.0 * t173))
-                + t4 * t332
-                + t5
-                    * (p.m5 * (-t24 - t25) - p.i5zz - p.i6yy - p.i7zz
-                        + p.m6 * (-t31 - t42) + t6 * (t282 - t223) + p.o5x * t7 * t53
-                        + p.m7 * (p.o7x * (2.0 * t35 - p.o7x - 2.0 * t34) - t36 - t37))
-                + t6 * (t257 + t285)) + t2 * t329 - t393 * t395 * t398);
-    let t406 = t402
-        * (t2 * t342
-            + t3
-                * (t4 * t347
-                    + t5
-                        * (t9
-                            * (t45 - p.i6xz - p.i7xy + t76
-                                + t11 * (t208 + 2.0 * t209 + p.m7 * (t339 - t338))
-                                + p.o5x * t7 * t240)
-                            + t8 * (t49 - p.i6yz + t159 + t161 + p.o5x * t7 * t60))
-                    + t7 * (t311 + t312)) - t393 * t395 * t399);
-    let t407 = t402
-        * (t3
-            * (t4 * t364
-                + t5
-                    * (t8 * (p.i7zz + t361 + p.o5x * p.m7 * t7 * t65) + t9 * t353
-                        + p.o5x * p.m7 * t6 * t359) + p.o3y * p.m7 * t6 * t123
-                + p.o3y * p.m7 * t7 * t8 * t48) + t2 * t360 - t393 * t395 * t400);
-    let t408 = p.i3zz + p.i4yy + p.i5zz + p.i6yy + p.i7zz + t17 + t202 + t215
-        + 2.0 * t293 + 2.0 * t294 + 2.0 * t295 + t296 + t297 + t298 + t299
-        - t393 * t396 * t396 - t401 * t403 * t403;
-    let t409 = 1.0 / t408;
-    let t410 = t409
-        * (t117 + t323 + t324 + t325 - t393 * t396 * t397 - t401 * t403 * t404);
-    let t411 = t409
-        * (t271 + t292 + t331 + t333 + t334 - t393 * t396 * t398 - t401 * t403 * t405);
-    let t412 = t409 * (t348 + t349 + t350 - t393 * t396 * t399 - t401 * t403 * t406);
-    let t413 = t409
-        * (t365 + t366 + t367 + t368 - t393 * t396 * t400 - t401 * t403 * t407);
-    let t414 = p.i4zz + p.i5yy + p.i6zz + p.i7yy + p.m4 * (t21 + t22) + t239 + 2.0 * t343
-        + 2.0 * t344 + t369 + 2.0 * t370 + p.m7 * (t37 + t39 + t93 + t94 + t150)
-        + p.m5 * (t25 + t56 + t57 + t93) + p.m6 * (t30 + t31 + t93 + t94)
-        - t393 * t397 * t397 - t401 * t404 * t404 - t408 * t410 * t410;
-    let t415 = 1.0 / t414;
-    let t416 = t415
-        * (t7 * t301 + t6 * t306 - t393 * t397 * t398 - t401 * t404 * t405
-            - t408 * t410 * t411);
-    let t417 = t415
-        * (t221 + t222 + t6 * t346 + t7 * t337 - t393 * t397 * t399 - t401 * t404 * t406
-            - t408 * t410 * t412);
-    let t418 = t415
-        * (t7 * t354 + t6 * t363 + p.o5x * p.m7 * t9 * t48 - t393 * t397 * t400
-            - t401 * t404 * t407 - t408 * t410 * t413);
-    let t419 = p.i5zz + p.i6yy + p.i7zz + t26 + t107 + t122 + t144 - t393 * t398 * t398
-        - t401 * t405 * t405 - t408 * t411 * t411 - t414 * t416 * t416;
-    let t420 = 1.0 / t419;
-    let t421 = t420
-        * (t192 + t305 - t393 * t398 * t399 - t401 * t405 * t406 - t408 * t411 * t412
-            - t414 * t416 * t417);
-    let t422 = t420
-        * (t357 + t8 * t352 - t393 * t398 * t400 - t401 * t405 * t407
-            - t408 * t411 * t413 - t414 * t416 * t418);
-    let t423 = p.i6zz + p.i7yy + t32 + t166 + t345 - t393 * t399 * t399
-        - t401 * t406 * t406 - t408 * t412 * t412 - t414 * t417 * t417
-        - t419 * t421 * t421;
-    let t424 = 1.0 / t423;
-    let t425 = t424
-        * (t159 + t161 - t393 * t399 * t400 - t401 * t406 * t407 - t408 * t412 * t413
-            - t414 * t417 * t418 - t419 * t421 * t422);
-    let t426 = q1 - x_ref[0];
-    let t427 = q2 - x_ref[1];
-    let t428 = q3 - x_ref[2];
-    let t429 = q4 - x_ref[3];
-    let t430 = q5 - x_ref[4];
-    let t431 = q6 - x_ref[5];
-    let t432 = q7 - x_ref[6];
-    let t433 = dq1 - x_ref[7];
-    let t434 = dq2 - x_ref[8];
-    let t435 = dq3 - x_ref[9];
-    let t436 = dq4 - x_ref[10];
-    let t437 = dq5 - x_ref[11];
-    let t438 = dq6 - x_ref[12];
-    let t439 = dq7 - x_ref[13];
-    let t440 = s1_8 * t426 + s2_8 * t427 + s3_8 * t428 + s4_8 * t429 + s5_8 * t430
-        + s6_8 * t431 + s7_8 * t432 + s8_8 * t433 + s8_9 * t434 + s8_10 * t435
-        + s8_11 * t436 + s8_12 * t437 + s8_13 * t438 + s8_14 * t439;
-    let t441 = s1_9 * t426 + s2_9 * t427 + s3_9 * t428 + s4_9 * t429 + s5_9 * t430
-        + s6_9 * t431 + s7_9 * t432 + s8_9 * t433 + s9_9 * t434 + s9_10 * t435
-        + s9_11 * t436 + s9_12 * t437 + s9_13 * t438 + s9_14 * t439 - t395 * t440;
-    let t442 = s1_10 * t426 + s2_10 * t427 + s3_10 * t428 + s4_10 * t429 + s5_10 * t430
-        + s6_10 * t431 + s7_10 * t432 + s8_10 * t433 + s9_10 * t434 + s10_10 * t435
-        + s10_11 * t436 + s10_12 * t437 + s10_13 * t438 + s10_14 * t439 - t396 * t440
-        - t403 * t441;
-    let t443 = s1_11 * t426 + s2_11 * t427 + s3_11 * t428 + s4_11 * t429 + s5_11 * t430
-        + s6_11 * t431 + s7_11 * t432 + s8_11 * t433 + s9_11 * t434 + s10_11 * t435
-        + s11_11 * t436 + s11_12 * t437 + s11_13 * t438 + s11_14 * t439 - t397 * t440
-        - t404 * t441 - t410 * t442;
-    let t444 = s1_12 * t426 + s2_12 * t427 + s3_12 * t428 + s4_12 * t429 + s5_12 * t430
-        + s6_12 * t431 + s7_12 * t432 + s8_12 * t433 + s9_12 * t434 + s10_12 * t435
-        + s11_12 * t436 + s12_12 * t437 + s12_13 * t438 + s12_14 * t439 - t398 * t440
-        - t405 * t441 - t411 * t442 - t416 * t443;
-    let t445 = s1_13 * t426 + s2_13 * t427 + s3_13 * t428 + s4_13 * t429 + s5_13 * t430
-        + s6_13 * t431 + s7_13 * t432 + s8_13 * t433 + s9_13 * t434 + s10_13 * t435
-        + s11_13 * t436 + s12_13 * t437 + s13_13 * t438 + s13_14 * t439 - t399 * t440
-        - t406 * t441 - t412 * t442 - t417 * t443 - t421 * t444;
-    let t446 = (1.0
-        / (p.i7zz + t38 - t393 * t400 * t400 - t401 * t407 * t407 - t408 * t413 * t413
-            - t414 * t418 * t418 - t419 * t422 * t422 - t423 * t425 * t425))
-        * (s1_14 * t426 + s2_14 * t427 + s3_14 * t428 + s4_14 * t429 + s5_14 * t430
-            + s6_14 * t431 + s7_14 * t432 + s8_14 * t433 + s9_14 * t434 + s10_14 * t435
-            + s11_14 * t436 + s12_14 * t437 + s13_14 * t438 + s14_14 * t439 - t400 * t440
-            - t407 * t441 - t413 * t442 - t418 * t443 - t422 * t444 - t425 * t445);
-    let t447 = t424 * t445 - t425 * t446;
-    let t448 = t420 * t444 - t421 * t447 - t422 * t446;
-    let t449 = t415 * t443 - t416 * t448 - t417 * t447 - t418 * t446;
-    let t450 = t409 * t442 - t410 * t449 - t411 * t448 - t412 * t447 - t413 * t446;
-    let t451 = t402 * t441 - t403 * t450 - t404 * t449 - t405 * t448 - t406 * t447
-        - t407 * t446;
+    let t0 = q1.sin();
+    let t1 = q2.cos();
+    let t2 = q2.sin();
+    let t3 = q3.cos();
+    let t4 = q3.sin();
+    let t5 = q4.cos();
+    let t6 = q4.sin();
+    let t7 = q5.cos();
+    let t8 = q5.sin();
+    let t9 = q6.cos();
+    let t10 = q6.sin();
+    let t11 = q7.cos();
+    let t12 = q7.sin();
+    let t13 = p.c7x * t11;
+    let t14 = p.c7y * t12;
+    let t15 = q1.cos();
+    let t16 = -t0;
+    let t17 = t0;
+    let t18 = t1 * t15;
+    let t19 = -t2 * t15;
+    let t20 = t1 * t17;
+    let t21 = -t2 * t17;
+    let t22 = -t2;
+    let t23 = -t1;
+    let t24 = t3 * t18 + t4 * t16;
+    let t25 = t3 * t16 - t4 * t18;
+    let t26 = -t19;
+    let t27 = p.o3y * t19;
+    let t28 = t3 * t20 + t4 * t15;
+    let t29 = t3 * t15 - t4 * t20;
+    let t30 = -t21;
+    let t31 = p.o3y * t21;
+    let t32 = t3 * t22;
+    let t33 = -t4 * t22;
+    let t34 = -t23;
+    let t35 = p.o1z + p.o3y * t23;
+    let t36 = t5 * t24 + t6 * t26;
+    let t37 = t5 * t26 - t6 * t24;
+    let t38 = -t25;
+    let t39 = t27 + p.o4x * t24;
+    let t40 = t5 * t28 + t6 * t30;
+    let t41 = t5 * t30 - t6 * t28;
+    let t42 = -t29;
+    let t43 = t31 + p.o4x * t28;
+    let t44 = t5 * t32 + t6 * t34;
+    let t45 = t5 * t34 - t6 * t32;
+    let t46 = -t33;
+    let t47 = t35 + p.o4x * t32;
+    let t48 = t7 * t36 - t8 * t38;
+    let t49 = -t8 * t36 - t7 * t38;
+    let t50 = t39 + p.o5x * t36 + p.o5y * t37;
+    let t51 = t7 * t40 - t8 * t42;
+    let t52 = -t8 * t40 - t7 * t42;
+    let t53 = t43 + p.o5x * t40 + p.o5y * t41;
+    let t54 = t7 * t44 - t8 * t46;
+    let t55 = -t8 * t44 - t7 * t46;
+    let t56 = t47 + p.o5x * t44 + p.o5y * t45;
+    let t57 = t9 * t48 + t10 * t37;
+    let t58 = t9 * t37 - t10 * t48;
+    let t59 = -t49;
+    let t60 = t9 * t51 + t10 * t41;
+    let t61 = t9 * t41 - t10 * t51;
+    let t62 = -t52;
+    let t63 = t9 * t54 + t10 * t45;
+    let t64 = t9 * t45 - t10 * t54;
+    let t65 = -t55;
+    let t66 = t11 * t57 + t12 * t59;
+    let t67 = t11 * t59 - t12 * t57;
+    let t68 = -t58;
+    let t69 = t50 + p.o7x * t57;
+    let t70 = t11 * t60 + t12 * t62;
+    let t71 = t11 * t62 - t12 * t60;
+    let t72 = -t61;
+    let t73 = t53 + p.o7x * t60;
+    let t74 = t11 * t63 + t12 * t65;
+    let t75 = t11 * t65 - t12 * t63;
+    let t76 = -t64;
+    let t77 = t56 + p.o7x * t63;
+    let t78 = p.c7x * t12;
+    let t79 = p.c7y * t11;
+    let t80 = -t78 - t79;
+    let t81 = p.m5 * p.c5y;
+    let t82 = p.m6 * p.c6z;
+    let t83 = p.m7 * t80 + t81 - t82;
+    let t84 = p.m6 * p.c6y;
+    let t85 = p.m7 * p.c7z;
+    let t86 = t84 - t85;
+    let t87 = p.m6 * p.c6x;
+    let t88 = p.m7 * (t14 - p.o7x - t13) - t87;
+    let t89 = t78 + t79;
+    let t90 = -p.m5 - p.m6 - p.m7;
+    let t91 = t85 - t84;
+    let t92 = p.m5 * p.c5z;
+    let t93 = p.m4 * p.c4y;
+    let t94 = t82 - t81 + p.m7 * t89;
+    let t95 = p.m4 * p.c4x;
+    let t96 = t87 + p.m7 * (p.o7x + t13 - t14);
+    let t97 = p.m5 + p.m6 + p.m7;
+    let t98 = t14 - t13;
+    let t99 = p.m3 * p.c3x;
+    let t100 = p.c1x * t15 + p.c1y * t16;
+    let t101 = p.c1x * t17 + p.c1y * t15;
+    let t102 = p.o1z + p.c1z;
+    let t103 = -p.o1z * t15;
+    let t104 = p.o1z * t16;
+    let t105 = p.c2x * t18 + p.c2y * t19 + p.c2z * t16;
+    let t106 = p.c2x * t20 + p.c2y * t21 + p.c2z * t15;
+    let t107 = p.o1z + p.c2x * t22 + p.c2y * t23;
+    let t108 = p.i2xx * t18 + p.i2xy * t19 + p.i2xz * t16;
+    let t109 = p.i2xy * t18 + p.i2yy * t19 + p.i2yz * t16;
+    let t110 = p.i2xz * t18 + p.i2yz * t19 + p.i2zz * t16;
+    let t111 = p.i2xx * t20 + p.i2xy * t21 + p.i2xz * t15;
+    let t112 = p.i2xy * t20 + p.i2yy * t21 + p.i2yz * t15;
+    let t113 = p.m2 * t105;
+    let t114 = p.m2 * t106;
+    let t115 = p.m2 * t107;
+    let t116 = p.m2 * (t105 * t105 + t106 * t106 + t107 * t107);
+    let t117 = t31 * t34 - t30 * t35;
+    let t118 = t26 * t35 - t27 * t34;
+    let t119 = t27 * t30 - t26 * t31;
+    let t120 = t27 + p.c3x * t24 + p.c3y * t25 + p.c3z * t26;
+    let t121 = t31 + p.c3x * t28 + p.c3y * t29 + p.c3z * t30;
+    let t122 = t35 + p.c3x * t32 + p.c3y * t33 + p.c3z * t34;
+    let t123 = p.i3xx * t24 + p.i3xy * t25 + p.i3xz * t26;
+    let t124 = p.i3xy * t24 + p.i3yy * t25 + p.i3yz * t26;
+    let t125 = p.i3xz * t24 + p.i3yz * t25 + p.i3zz * t26;
+    let t126 = p.i3xx * t28 + p.i3xy * t29 + p.i3xz * t30;
+    let t127 = p.i3xy * t28 + p.i3yy * t29 + p.i3yz * t30;
+    let t128 = p.i3xz * t28 + p.i3yz * t29 + p.i3zz * t30;
+    let t129 = p.m3 * t120;
+    let t130 = p.m3 * t121;
+    let t131 = p.m3 * t122;
+    let t132 = p.m3 * (t120 * t120 + t121 * t121 + t122 * t122);
+    let t133 = t43 * t46 - t42 * t47;
+    let t134 = t38 * t47 - t39 * t46;
+    let t135 = t39 * t42 - t38 * t43;
+    let t136 = t39 + p.c4x * t36 + p.c4y * t37 + p.c4z * t38;
+    let t137 = t43 + p.c4x * t40 + p.c4y * t41 + p.c4z * t42;
+    let t138 = t47 + p.c4x * t44 + p.c4y * t45 + p.c4z * t46;
+    let t139 = p.i4xx * t36 + p.i4xy * t37 + p.i4xz * t38;
+    let t140 = p.i4xy * t36 + p.i4yy * t37 + p.i4yz * t38;
+    let t141 = p.i4xz * t36 + p.i4yz * t37 + p.i4zz * t38;
+    let t142 = p.i4xx * t40 + p.i4xy * t41 + p.i4xz * t42;
+    let t143 = p.i4xy * t40 + p.i4yy * t41 + p.i4yz * t42;
+    let t144 = p.i4xz * t40 + p.i4yz * t41 + p.i4zz * t42;
+    let t145 = p.m4 * t136;
+    let t146 = p.m4 * t137;
+    let t147 = p.m4 * t138;
+    let t148 = p.m4 * (t136 * t136 + t137 * t137 + t138 * t138);
+    let t149 = t45 * t53 - t41 * t56;
+    let t150 = t37 * t56 - t45 * t50;
+    let t151 = t41 * t50 - t37 * t53;
+    let t152 = t50 + p.c5x * t48 + p.c5y * t49 + p.c5z * t37;
+    let t153 = t53 + p.c5x * t51 + p.c5y * t52 + p.c5z * t41;
+    let t154 = t56 + p.c5x * t54 + p.c5y * t55 + p.c5z * t45;
+    let t155 = p.i5xx * t48 + p.i5xy * t49 + p.i5xz * t37;
+    let t156 = p.i5xy * t48 + p.i5yy * t49 + p.i5yz * t37;
+    let t157 = p.i5xz * t48 + p.i5yz * t49 + p.i5zz * t37;
+    let t158 = p.i5xx * t51 + p.i5xy * t52 + p.i5xz * t41;
+    let t159 = p.i5xy * t51 + p.i5yy * t52 + p.i5yz * t41;
+    let t160 = p.i5xz * t51 + p.i5yz * t52 + p.i5zz * t41;
+    let t161 = p.m5 * t152;
+    let t162 = p.m5 * t153;
+    let t163 = p.m5 * t154;
+    let t164 = p.m5 * (t152 * t152 + t153 * t153 + t154 * t154);
+    let t165 = t53 * t65 - t56 * t62;
+    let t166 = t56 * t59 - t50 * t65;
+    let t167 = t50 * t62 - t53 * t59;
+    let t168 = t50 + p.c6x * t57 + p.c6y * t58 + p.c6z * t59;
+    let t169 = t53 + p.c6x * t60 + p.c6y * t61 + p.c6z * t62;
+    let t170 = t56 + p.c6x * t63 + p.c6y * t64 + p.c6z * t65;
+    let t171 = p.i6xx * t57 + p.i6xy * t58 + p.i6xz * t59;
+    let t172 = p.i6xy * t57 + p.i6yy * t58 + p.i6yz * t59;
+    let t173 = p.i6xz * t57 + p.i6yz * t58 + p.i6zz * t59;
+    let t174 = p.i6xx * t60 + p.i6xy * t61 + p.i6xz * t62;
+    let t175 = p.i6xy * t60 + p.i6yy * t61 + p.i6yz * t62;
+    let t176 = p.i6xz * t60 + p.i6yz * t61 + p.i6zz * t62;
+    let t177 = p.m6 * t168;
+    let t178 = p.m6 * t169;
+    let t179 = p.m6 * t170;
+    let t180 = p.m6 * (t168 * t168 + t169 * t169 + t170 * t170);
+    let t181 = t73 * t76 - t72 * t77;
+    let t182 = t68 * t77 - t69 * t76;
+    let t183 = t69 * t72 - t68 * t73;
+    let t184 = t69 + p.c7x * t66 + p.c7y * t67 + p.c7z * t68;
+    let t185 = t73 + p.c7x * t70 + p.c7y * t71 + p.c7z * t72;
+    let t186 = t77 + p.c7x * t74 + p.c7y * t75 + p.c7z * t76;
+    let t187 = p.i7xx * t66 + p.i7xy * t67 + p.i7xz * t68;
+    let t188 = p.i7xy * t66 + p.i7yy * t67 + p.i7yz * t68;
+    let t189 = p.i7xz * t66 + p.i7yz * t67 + p.i7zz * t68;
+    let t190 = p.i7xx * t70 + p.i7xy * t71 + p.i7xz * t72;
+    let t191 = p.i7xy * t70 + p.i7yy * t71 + p.i7yz * t72;
+    let t192 = p.i7xz * t70 + p.i7yz * t71 + p.i7zz * t72;
+    let t193 = p.m7 * t184;
+    let t194 = p.m7 * t185;
+    let t195 = p.m7 * t186;
+    let t196 = p.m7 * (t184 * t184 + t185 * t185 + t186 * t186);
+    let t197 = (t66 * t187 + t67 * t188 + t68 * t189) - t184 * t193 + t196;
+    let t198 = (t70 * t187 + t71 * t188 + t72 * t189) - t185 * t193;
+    let t199 = (t74 * t187 + t75 * t188 + t76 * t189) - t186 * t193;
+    let t200 = (t70 * t190 + t71 * t191 + t72 * t192) + t196 - t185 * t194;
+    let t201 = (t74 * t190 + t75 * t191 + t76 * t192) - t186 * t194;
+    let t202 = (t74 * (p.i7xx * t74 + p.i7xy * t75 + p.i7xz * t76)
+        + t75 * (p.i7xy * t74 + p.i7yy * t75 + p.i7yz * t76)
+        + t76 * (p.i7xz * t74 + p.i7yz * t75 + p.i7zz * t76)) + t196 - t186 * t195;
+    let t203 = t68 * t197 + t72 * t198 + t76 * t199 + t183 * t194 - t182 * t195;
+    let t204 = t68 * t198 + t72 * t200 + t76 * t201 + t181 * t195 - t183 * t193;
+    let t205 = t68 * t199 + t72 * t201 + t76 * t202 + t182 * t193 - t181 * t194;
+    let t206 = p.m7 * t181 - t76 * t194 + t72 * t195;
+    let t207 = p.m7 * t182 - t68 * t195 + t76 * t193;
+    let t208 = p.m7 * t183 - t72 * t193 + t68 * t194;
+    let t209 = p.m6 + p.m7;
+    let t210 = t177 + t193;
+    let t211 = t178 + t194;
+    let t212 = t179 + t195;
+    let t213 = ((t57 * t171 + t58 * t172 + t59 * t173) - t168 * t177 + t180) + t197;
+    let t214 = ((t60 * t171 + t61 * t172 + t62 * t173) - t169 * t177) + t198;
+    let t215 = ((t63 * t171 + t64 * t172 + t65 * t173) - t170 * t177) + t199;
+    let t216 = ((t60 * t174 + t61 * t175 + t62 * t176) + t180 - t169 * t178) + t200;
+    let t217 = ((t63 * t174 + t64 * t175 + t65 * t176) - t170 * t178) + t201;
+    let t218 = ((t63 * (p.i6xx * t63 + p.i6xy * t64 + p.i6xz * t65)
+        + t64 * (p.i6xy * t63 + p.i6yy * t64 + p.i6yz * t65)
+        + t65 * (p.i6xz * t63 + p.i6yz * t64 + p.i6zz * t65)) + t180 - t170 * t179)
+        + t202;
+    let t219 = t59 * t213 + t62 * t214 + t65 * t215 + t167 * t211 - t166 * t212;
+    let t220 = t59 * t214 + t62 * t216 + t65 * t217 + t165 * t212 - t167 * t210;
+    let t221 = t59 * t215 + t62 * t217 + t65 * t218 + t166 * t210 - t165 * t211;
+    let t222 = t165 * t209 - t65 * t211 + t62 * t212;
+    let t223 = t166 * t209 - t59 * t212 + t65 * t210;
+    let t224 = t167 * t209 - t62 * t210 + t59 * t211;
+    let t225 = p.m5 + t209;
+    let t226 = t161 + t210;
+    let t227 = t162 + t211;
+    let t228 = t163 + t212;
+    let t229 = ((t48 * t155 + t49 * t156 + t37 * t157) - t152 * t161 + t164) + t213;
+    let t230 = ((t51 * t155 + t52 * t156 + t41 * t157) - t153 * t161) + t214;
+    let t231 = ((t54 * t155 + t55 * t156 + t45 * t157) - t154 * t161) + t215;
+    let t232 = ((t51 * t158 + t52 * t159 + t41 * t160) + t164 - t153 * t162) + t216;
+    let t233 = ((t54 * t158 + t55 * t159 + t45 * t160) - t154 * t162) + t217;
+    let t234 = ((t54 * (p.i5xx * t54 + p.i5xy * t55 + p.i5xz * t45)
+        + t55 * (p.i5xy * t54 + p.i5yy * t55 + p.i5yz * t45)
+        + t45 * (p.i5xz * t54 + p.i5yz * t55 + p.i5zz * t45)) + t164 - t154 * t163)
+        + t218;
+    let t235 = t37 * t229 + t41 * t230 + t45 * t231 + t151 * t227 - t150 * t228;
+    let t236 = t37 * t230 + t41 * t232 + t45 * t233 + t149 * t228 - t151 * t226;
+    let t237 = t37 * t231 + t41 * t233 + t45 * t234 + t150 * t226 - t149 * t227;
+    let t238 = t149 * t225 - t45 * t227 + t41 * t228;
+    let t239 = t150 * t225 - t37 * t228 + t45 * t226;
+    let t240 = t151 * t225 - t41 * t226 + t37 * t227;
+    let t241 = p.m4 + t225;
+    let t242 = t145 + t226;
+    let t243 = t146 + t227;
+    let t244 = t147 + t228;
+    let t245 = ((t36 * t139 + t37 * t140 + t38 * t141) - t136 * t145 + t148) + t229;
+    let t246 = ((t40 * t139 + t41 * t140 + t42 * t141) - t137 * t145) + t230;
+    let t247 = ((t44 * t139 + t45 * t140 + t46 * t141) - t138 * t145) + t231;
+    let t248 = ((t40 * t142 + t41 * t143 + t42 * t144) + t148 - t137 * t146) + t232;
+    let t249 = ((t44 * t142 + t45 * t143 + t46 * t144) - t138 * t146) + t233;
+    let t250 = ((t44 * (p.i4xx * t44 + p.i4xy * t45 + p.i4xz * t46)
+        + t45 * (p.i4xy * t44 + p.i4yy * t45 + p.i4yz * t46)
+        + t46 * (p.i4xz * t44 + p.i4yz * t45 + p.i4zz * t46)) + t148 - t138 * t147)
+        + t234;
+    let t251 = t38 * t245 + t42 * t246 + t46 * t247 + t135 * t243 - t134 * t244;
+    let t252 = t38 * t246 + t42 * t248 + t46 * t249 + t133 * t244 - t135 * t242;
+    let t253 = t38 * t247 + t42 * t249 + t46 * t250 + t134 * t242 - t133 * t243;
+    let t254 = t133 * t241 - t46 * t243 + t42 * t244;
+    let t255 = t134 * t241 - t38 * t244 + t46 * t242;
+    let t256 = t135 * t241 - t42 * t242 + t38 * t243;
+    let t257 = p.m3 + t241;
+    let t258 = t129 + t242;
+    let t259 = t130 + t243;
+    let t260 = t131 + t244;
+    let t261 = ((t24 * t123 + t25 * t124 + t26 * t125) - t120 * t129 + t132) + t245;
+    let t262 = ((t28 * t123 + t29 * t124 + t30 * t125) - t121 * t129) + t246;
+    let t263 = ((t32 * t123 + t33 * t124 + t34 * t125) - t122 * t129) + t247;
+    let t264 = ((t28 * t126 + t29 * t127 + t30 * t128) + t132 - t121 * t130) + t248;
+    let t265 = ((t32 * t126 + t33 * t127 + t34 * t128) - t122 * t130) + t249;
+    let t266 = ((t32 * (p.i3xx * t32 + p.i3xy * t33 + p.i3xz * t34)
+        + t33 * (p.i3xy * t32 + p.i3yy * t33 + p.i3yz * t34)
+        + t34 * (p.i3xz * t32 + p.i3yz * t33 + p.i3zz * t34)) + t132 - t122 * t131)
+        + t250;
+    let t267 = t26 * t261 + t30 * t262 + t34 * t263 + t119 * t259 - t118 * t260;
+    let t268 = t26 * t262 + t30 * t264 + t34 * t265 + t117 * t260 - t119 * t258;
+    let t269 = t26 * t263 + t30 * t265 + t34 * t266 + t118 * t258 - t117 * t259;
+    let t270 = t117 * t257 - t34 * t259 + t30 * t260;
+    let t271 = t118 * t257 - t26 * t260 + t34 * t258;
+    let t272 = p.m2 + t257;
+    let t273 = t115 + t260;
+    let t274 = ((t20 * t108 + t21 * t109 + t15 * t110) - t106 * t113) + t262;
+    let t275 = (p.i1zz + p.m1 * (t100 * t100 + t101 * t101 + t102 * t102)
+        - t102 * (p.m1 * t102))
+        + (((t22 * (p.i2xx * t22 + p.i2xy * t23) + t23 * (p.i2xy * t22 + p.i2yy * t23))
+            + t116 - t107 * t115) + t266);
+    let t276 = p.g * p.m5 * p.c5x;
+    let t277 = p.g * t9 * t88 + p.g * t10 * t86 - t276;
+    let t278 = t7 * t277 + p.g * t8 * t83 + p.g * (p.o5x * t90 - t95);
+    let t279 = p.g * t10 * t96;
+    let t280 = p.g * t9 * t86;
+    let t281 = t279 + t280 + p.g * (t92 + t93 + p.o5y * t97);
+    let t282 = p.g * t9 * t96;
+    let t283 = p.g * t10 * t91;
+    let t284 = t276 + t282 + t283;
+    let t285 = t8 * t284;
+    let t286 = p.g * t7 * t83;
+    let t287 = t285 + t286 + p.g * (p.m3 * p.c3y - p.m4 * p.c4z);
+    let t288 = p.g * t10 * t88;
+    let t289 = p.g * t9 * t91;
+    let t290 = t288 + t289 + p.g * (p.o5y * t90 - t92 - t93);
+    let t291 = t7 * t284;
+    let t292 = p.g * t8 * t94;
+    let t293 = t291 + t292 + p.g * (t95 + p.o5x * t97);
+    let t294 = t5 * t293;
+    let t295 = t6 * t290;
+    let t296 = t282 + t283;
+    let t297 = t288 + t289;
+    let t298 = 1.0 / t275;
+    let t299 = (t16 * (((t22 * t108 + t23 * t109) - t107 * t113) + t263)
+        + t15 * (((t22 * t111 + t23 * t112) - t107 * t114) + t265) + t104 * (t113 + t258)
+        - t103 * (t114 + t259)) * t298;
+    let t300 = t269 * t298;
+    let t301 = t253 * t298;
+    let t302 = t237 * t298;
+    let t303 = t221 * t298;
+    let t304 = t205 * t298;
+    let t305 = t16
+        * (t16 * (((t18 * t108 + t19 * t109 + t16 * t110) - t105 * t113 + t116) + t261)
+            + t15 * t274 - t104 * t273)
+        + t15
+            * (t16 * t274
+                + t15
+                    * (((t20 * t111 + t21 * t112
+                        + t15 * (p.i2xz * t20 + p.i2yz * t21 + p.i2zz * t15)) + t116
+                        - t106 * t114) + t264) + t103 * t273)
+        + t103 * (t103 * t272 + t15 * t273) + t104 * (t104 * t272 - t16 * t273)
+        - t275 * t299 * t299;
+    let t306 = 1.0 / t305;
+    let t307 = t306
+        * (t16 * t267 + t15 * t268 + t103 * t270 + t104 * t271 - t275 * t299 * t300);
+    let t308 = t306
+        * (t16 * t251 + t15 * t252 + t103 * t254 + t104 * t255 - t275 * t299 * t301);
+    let t309 = t306
+        * (t16 * t235 + t15 * t236 + t103 * t238 + t104 * t239 - t275 * t299 * t302);
+    let t310 = t306
+        * (t16 * t219 + t15 * t220 + t103 * t222 + t104 * t223 - t275 * t299 * t303);
+    let t311 = t306
+        * (t16 * t203 + t15 * t204 + t103 * t206 + t104 * t207 - t275 * t299 * t304);
+    let t312 = t26 * t267 + t30 * t268 + t34 * t269 + t117 * t270 + t118 * t271
+        + t119 * (t119 * t257 - t30 * t258 + t26 * t259) - t275 * t300 * t300
+        - t305 * t307 * t307;
+    let t313 = 1.0 / t312;
+    let t314 = t313
+        * (t26 * t251 + t30 * t252 + t34 * t253 + t117 * t254 + t118 * t255 + t119 * t256
+            - t275 * t300 * t301 - t305 * t307 * t308);
+    let t315 = t313
+        * (t26 * t235 + t30 * t236 + t34 * t237 + t117 * t238 + t118 * t239 + t119 * t240
+            - t275 * t300 * t302 - t305 * t307 * t309);
+    let t316 = t313
+        * (t26 * t219 + t30 * t220 + t34 * t221 + t117 * t222 + t118 * t223 + t119 * t224
+            - t275 * t300 * t303 - t305 * t307 * t310);
+    let t317 = t313
+        * (t26 * t203 + t30 * t204 + t34 * t205 + t117 * t206 + t118 * t207 + t119 * t208
+            - t275 * t300 * t304 - t305 * t307 * t311);
+    let t318 = t38 * t251 + t42 * t252 + t46 * t253 + t133 * t254 + t134 * t255
+        + t135 * t256 - t275 * t301 * t301 - t305 * t308 * t308 - t312 * t314 * t314;
+    let t319 = 1.0 / t318;
+    let t320 = t319
+        * (t38 * t235 + t42 * t236 + t46 * t237 + t133 * t238 + t134 * t239 + t135 * t240
+            - t275 * t301 * t302 - t305 * t308 * t309 - t312 * t314 * t315);
+    let t321 = t319
+        * (t38 * t219 + t42 * t220 + t46 * t221 + t133 * t222 + t134 * t223 + t135 * t224
+            - t275 * t301 * t303 - t305 * t308 * t310 - t312 * t314 * t316);
+    let t322 = t319
+        * (t38 * t203 + t42 * t204 + t46 * t205 + t133 * t206 + t134 * t207 + t135 * t208
+            - t275 * t301 * t304 - t305 * t308 * t311 - t312 * t314 * t317);
+    let t323 = t37 * t235 + t41 * t236 + t45 * t237 + t149 * t238 + t150 * t239
+        + t151 * t240 - t275 * t302 * t302 - t305 * t309 * t309 - t312 * t315 * t315
+        - t318 * t320 * t320;
+    let t324 = 1.0 / t323;
+    let t325 = t324
+        * (t37 * t219 + t41 * t220 + t45 * t221 + t149 * t222 + t150 * t223 + t151 * t224
+            - t275 * t302 * t303 - t305 * t309 * t310 - t312 * t315 * t316
+            - t318 * t320 * t321);
+    let t326 = t324
+        * (t37 * t203 + t41 * t204 + t45 * t205 + t149 * t206 + t150 * t207 + t151 * t208
+            - t275 * t302 * t304 - t305 * t309 * t311 - t312 * t315 * t317
+            - t318 * t320 * t322);
+    let t327 = t59 * t219 + t62 * t220 + t65 * t221 + t165 * t222 + t166 * t223
+        + t167 * t224 - t275 * t303 * t303 - t305 * t310 * t310 - t312 * t316 * t316
+        - t318 * t321 * t321 - t323 * t325 * t325;
+    let t328 = 1.0 / t327;
+    let t329 = t328
+        * (t11 * (p.i7yz - p.m7 * p.c7y * p.c7z) + t12 * (p.i7xz - p.m7 * p.c7x * p.c7z)
+            - t275 * t303 * t304 - t305 * t310 * t311 - t312 * t316 * t317
+            - t318 * t321 * t322 - t323 * t325 * t326);
+    let t330 = q1 - x_ref[0];
+    let t331 = q2 - x_ref[1];
+    let t332 = q3 - x_ref[2];
+    let t333 = q4 - x_ref[3];
+    let t334 = q5 - x_ref[4];
+    let t335 = q6 - x_ref[5];
+    let t336 = q7 - x_ref[6];
+    let t337 = dq1 - x_ref[7];
+    let t338 = dq2 - x_ref[8];
+    let t339 = dq3 - x_ref[9];
+    let t340 = dq4 - x_ref[10];
+    let t341 = dq5 - x_ref[11];
+    let t342 = dq6 - x_ref[12];
+    let t343 = dq7 - x_ref[13];
+    let t344 = s1_8 * t330 + s2_8 * t331 + s3_8 * t332 + s4_8 * t333 + s5_8 * t334
+        + s6_8 * t335 + s7_8 * t336 + s8_8 * t337 + s8_9 * t338 + s8_10 * t339
+        + s8_11 * t340 + s8_12 * t341 + s8_13 * t342 + s8_14 * t343;
+    let t345 = s1_9 * t330 + s2_9 * t331 + s3_9 * t332 + s4_9 * t333 + s5_9 * t334
+        + s6_9 * t335 + s7_9 * t336 + s8_9 * t337 + s9_9 * t338 + s9_10 * t339
+        + s9_11 * t340 + s9_12 * t341 + s9_13 * t342 + s9_14 * t343 - t299 * t344;
+    let t346 = s1_10 * t330 + s2_10 * t331 + s3_10 * t332 + s4_10 * t333 + s5_10 * t334
+        + s6_10 * t335 + s7_10 * t336 + s8_10 * t337 + s9_10 * t338 + s10_10 * t339
+        + s10_11 * t340 + s10_12 * t341 + s10_13 * t342 + s10_14 * t343 - t300 * t344
+        - t307 * t345;
+    let t347 = s1_11 * t330 + s2_11 * t331 + s3_11 * t332 + s4_11 * t333 + s5_11 * t334
+        + s6_11 * t335 + s7_11 * t336 + s8_11 * t337 + s9_11 * t338 + s10_11 * t339
+        + s11_11 * t340 + s11_12 * t341 + s11_13 * t342 + s11_14 * t343 - t301 * t344
+        - t308 * t345 - t314 * t346;
+    let t348 = s1_12 * t330 + s2_12 * t331 + s3_12 * t332 + s4_12 * t333 + s5_12 * t334
+        + s6_12 * t335 + s7_12 * t336 + s8_12 * t337 + s9_12 * t338 + s10_12 * t339
+        + s11_12 * t340 + s12_12 * t341 + s12_13 * t342 + s12_14 * t343 - t302 * t344
+        - t309 * t345 - t315 * t346 - t320 * t347;
+    let t349 = s1_13 * t330 + s2_13 * t331 + s3_13 * t332 + s4_13 * t333 + s5_13 * t334
+        + s6_13 * t335 + s7_13 * t336 + s8_13 * t337 + s9_13 * t338 + s10_13 * t339
+        + s11_13 * t340 + s12_13 * t341 + s13_13 * t342 + s13_14 * t343 - t303 * t344
+        - t310 * t345 - t316 * t346 - t321 * t347 - t325 * t348;
+    let t350 = (1.0
+        / (p.i7zz + p.m7 * (p.c7y * p.c7y + p.c7x * p.c7x) - t275 * t304 * t304
+            - t305 * t311 * t311 - t312 * t317 * t317 - t318 * t322 * t322
+            - t323 * t326 * t326 - t327 * t329 * t329))
+        * (s1_14 * t330 + s2_14 * t331 + s3_14 * t332 + s4_14 * t333 + s5_14 * t334
+            + s6_14 * t335 + s7_14 * t336 + s8_14 * t337 + s9_14 * t338 + s10_14 * t339
+            + s11_14 * t340 + s12_14 * t341 + s13_14 * t342 + s14_14 * t343 - t304 * t344
+            - t311 * t345 - t317 * t346 - t322 * t347 - t326 * t348 - t329 * t349);
+    let t351 = t328 * t349 - t329 * t350;
+    let t352 = t324 * t348 - t325 * t351 - t326 * t350;
+    let t353 = t319 * t347 - t320 * t352 - t321 * t351 - t322 * t350;
+    let t354 = t313 * t346 - t314 * t353 - t315 * t352 - t316 * t351 - t317 * t350;
+    let t355 = t306 * t345 - t307 * t354 - t308 * t353 - t309 * t352 - t310 * t351
+        - t311 * t350;
     [
         -(1.0 / p.r_weight[0])
-            * (t394 * t440 - t395 * t451 - t396 * t450 - t397 * t449 - t398 * t448
-                - t399 * t447 - t400 * t446),
-        t0 * (t2 * (t4 * t373 + t5 * t376 + p.g * t279) + t3 * t382 - p.g * p.m2 * p.c2x)
-            + t1
-                * (t5 * t373 + t4 * t385
+            * (t298 * t344 - t299 * t355 - t300 * t354 - t301 * t353 - t302 * t352
+                - t303 * t351 - t304 * t350),
+        t1
+            * (t3
+                * (t5 * t278 + t6 * t281
+                    + p.g * (p.o4x * (-p.m4 - p.m5 - p.m6 - p.m7) - t99)) + t4 * t287
+                - p.g * p.m2 * p.c2x)
+            + t2
+                * (t6 * t278 + t5 * t290
                     + p.g
                         * (p.o3y * (p.m3 + p.m4 + p.m5 + p.m6 + p.m7) + p.m2 * p.c2y
-                            - p.m3 * p.c3z)) - (1.0 / p.r_weight[1]) * t451,
-        t1 * (t3 * (t389 + t390 + p.g * t316) + t2 * t382)
-            - (1.0 / p.r_weight[2]) * t450,
-        t0 * (t389 + t390) + t1 * t2 * (t5 * t388 + t4 * t376)
-            - (1.0 / p.r_weight[3]) * t449,
-        t1 * (t2 * t4 * (t380 + t381) + t3 * (t386 + t387))
-            + t0 * t5 * (t7 * t372 + p.g * t6 * t77) - (1.0 / p.r_weight[4]) * t448,
-        t1 * (t2 * (t4 * t6 * (t374 + t375) + t5 * t391) + t3 * t7 * t392)
-            + t0 * (t4 * t391 + t5 * t6 * t392) - (1.0 / p.r_weight[5]) * t447,
-        t1
-            * (t2
-                * (t4 * (p.g * p.m7 * t6 * t8 * t65 + p.g * p.m7 * t7 * t123)
-                    + p.g * p.m7 * t5 * t9 * t48)
-                + t3 * (p.g * p.m7 * t6 * t123 + p.g * p.m7 * t7 * t8 * t48))
-            + t0
-                * (t5 * (p.g * p.m7 * t6 * t8 * t48 + p.g * p.m7 * t7 * t359)
-                    + p.g * p.m7 * t4 * t9 * t48) - (1.0 / p.r_weight[6]) * t446,
+                            - p.m3 * p.c3z)) - (1.0 / p.r_weight[1]) * t355,
+        t2
+            * (t4 * (t294 + t295 + p.g * (t99 + p.o4x * (p.m4 + p.m5 + p.m6 + p.m7)))
+                + t3 * t287) - (1.0 / p.r_weight[2]) * t354,
+        t1 * (t294 + t295) + t2 * t3 * (t6 * t293 + t5 * t281)
+            - (1.0 / p.r_weight[3]) * t353,
+        t2 * (t3 * t5 * (t285 + t286) + t4 * (t291 + t292))
+            + t1 * t6 * (t8 * t277 + p.g * t7 * t94) - (1.0 / p.r_weight[4]) * t352,
+        t2 * (t3 * (t5 * t7 * (t279 + t280) + t6 * t296) + t4 * t8 * t297)
+            + t1 * (t5 * t296 + t6 * t7 * t297) - (1.0 / p.r_weight[5]) * t351,
+        t2
+            * (t3
+                * (t5 * (p.g * p.m7 * t7 * t9 * t89 + p.g * p.m7 * t8 * t98)
+                    + p.g * p.m7 * t6 * t10 * t80)
+                + t4 * (p.g * p.m7 * t7 * t98 + p.g * p.m7 * t8 * t9 * t80))
+            + t1
+                * (t6 * (p.g * p.m7 * t7 * t9 * t80 + p.g * p.m7 * t8 * (t13 - t14))
+                    + p.g * p.m7 * t5 * t10 * t80) - (1.0 / p.r_weight[6]) * t350,
     ]
 }
 /// Q and R of the parameters as full symmetric matrices (a full weight's upper triangle mirrored).

@@ -259,316 +259,293 @@ impl Default for Params {
 }
 /// M(q) of eq. 1 (symmetric positive definite, Property 1), derived from the kinematics: Σₖ mₖ Jvₖᵀ Jvₖ + Jωₖᵀ Iₖ Jωₖ with the Jacobians of link k in its own frame.
 pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
+    let q1 = q[0];
     let q2 = q[1];
     let q3 = q[2];
     let q4 = q[3];
     let q5 = q[4];
     let q6 = q[5];
-    let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = t0 * t2 - t1 * t3;
-    let t11 = p.o3x * t0;
-    let t12 = -t0 * t3 - t1 * t2;
-    let t13 = p.o3x * t1;
-    let t14 = t0 * t2 * t4 - t0 * t3 * t5 - t1 * t2 * t5 - t1 * t3 * t4;
-    let t15 = t0 * t2 * t5;
-    let t16 = t0 * t3 * t4;
-    let t17 = t1 * t2 * t4;
-    let t18 = t1 * t3 * t5;
-    let t19 = t15 + t16 + t17 - t18;
-    let t20 = p.o4x * t0 * t2;
-    let t21 = p.o4x * t1 * t3;
-    let t22 = p.o4z * t0 * t3;
-    let t23 = p.o4z * t1 * t2;
-    let t24 = t11 + t20 - t21 + t22 + t23;
-    let t25 = t18 - t15 - t16 - t17;
-    let t26 = p.o4x * t0 * t3;
-    let t27 = p.o4x * t1 * t2;
-    let t28 = p.o4z * t0 * t2;
-    let t29 = p.o4z * t1 * t3;
-    let t30 = p.o2z - t13 - t26 - t27 + t28 - t29;
-    let t31 = t0 * t2 * t4 * t6 - t0 * t3 * t5 * t6 - t1 * t2 * t5 * t6
-        - t1 * t3 * t4 * t6;
-    let t32 = p.o5x * t0 * t2 * t4;
-    let t33 = p.o5x * t0 * t3 * t5;
-    let t34 = p.o5x * t1 * t2 * t5;
-    let t35 = p.o5x * t1 * t3 * t4;
-    let t36 = t11 + t20 - t21 + t22 + t23 + t32 - t33 - t34 - t35;
-    let t37 = t1 * t3 * t5 * t6 - t0 * t2 * t5 * t6 - t0 * t3 * t4 * t6
-        - t1 * t2 * t4 * t6;
-    let t38 = t0 * t2 * t5 * t7 + t0 * t3 * t4 * t7 + t1 * t2 * t4 * t7
-        - t1 * t3 * t5 * t7;
-    let t39 = p.o5x * t0 * t2 * t5;
-    let t40 = p.o5x * t0 * t3 * t4;
-    let t41 = p.o5x * t1 * t2 * t4;
-    let t42 = p.o5x * t1 * t3 * t5;
-    let t43 = p.o2z - t13 - t26 - t27 + t28 - t29 - t39 - t40 - t41 + t42;
-    let t44 = p.o3x + p.o4x * t2 + p.o4z * t3 + p.o5x * t2 * t4 - p.o5x * t3 * t5
-        + p.o6x * t2 * t4 * t6 - p.o6x * t3 * t5 * t6;
-    let t45 = p.o4z * t2 - p.o4x * t3 - p.o5x * t2 * t5 - p.o5x * t3 * t4
-        - p.o6x * t2 * t5 * t6 - p.o6x * t3 * t4 * t6;
-    let t46 = t11 + t20 - t21 + t22 + t23 + t32 - t33 - t34 - t35
-        + p.o6x * t0 * t2 * t4 * t6 - p.o6x * t0 * t3 * t5 * t6
-        - p.o6x * t1 * t2 * t5 * t6 - p.o6x * t1 * t3 * t4 * t6;
-    let t47 = t0 * t2 * t4 * t9 + t0 * t2 * t5 * t7 * t8 + t0 * t3 * t4 * t7 * t8
-        - t0 * t3 * t5 * t9 + t1 * t2 * t4 * t7 * t8 - t1 * t2 * t5 * t9
-        - t1 * t3 * t4 * t9 - t1 * t3 * t5 * t7 * t8;
-    let t48 = t0 * t2 * t4 * t8 - t0 * t2 * t5 * t7 * t9 - t0 * t3 * t4 * t7 * t9
-        - t0 * t3 * t5 * t8 - t1 * t2 * t4 * t7 * t9 - t1 * t2 * t5 * t8
-        - t1 * t3 * t4 * t8 + t1 * t3 * t5 * t7 * t9;
-    let t49 = p.o2z - t13 - t26 - t27 + t28 - t29 - t39 - t40 - t41 + t42
-        - p.o6x * t0 * t2 * t5 * t6 - p.o6x * t0 * t3 * t4 * t6
-        - p.o6x * t1 * t2 * t4 * t6 + p.o6x * t1 * t3 * t5 * t6;
-    let t50 = p.c2x * t0 + p.c2z * t1;
-    let t51 = p.c3y * t1 * t3 - p.c3y * t0 * t2;
-    let t52 = t11 + p.c3x * t0 * t2 - p.c3x * t1 * t3 + p.c3z * t0 * t3
-        + p.c3z * t1 * t2;
-    let t53 = -p.c3y * t0 * t3 - p.c3y * t1 * t2;
-    let t54 = p.c3z + p.o3x * t3;
-    let t55 = -p.c3x - p.o3x * t2;
-    let t56 = p.i3xy * t12;
-    let t57 = p.i3yz * t10;
-    let t58 = p.c4y * t0 * t3 * t5 - p.c4y * t0 * t2 * t4 + p.c4y * t1 * t2 * t5
-        + p.c4y * t1 * t3 * t4;
-    let t59 = t14 * (p.c4x + t14 * t24 + t25 * t30)
-        - t25 * (p.c4z + t19 * t24 + t14 * t30);
-    let t60 = p.c4y * t1 * t3 * t5 - p.c4y * t0 * t2 * t5 - p.c4y * t0 * t3 * t4
-        - p.c4y * t1 * t2 * t4;
-    let t61 = p.o3x * t2 * t4;
-    let t62 = p.o3x * t3 * t5;
-    let t63 = p.o4x * t4;
-    let t64 = p.o4z * t5;
-    let t65 = p.o4x * t5;
-    let t66 = p.o4z * t4;
-    let t67 = p.c4z + p.o3x * t2 * t5 + p.o3x * t3 * t4 + t65 + t66;
-    let t68 = t62 - p.c4x - t61 - t63 + t64;
-    let t69 = p.c4z + t65 + t66;
-    let t70 = t64 - p.c4x - t63;
-    let t71 = p.i4xy * t25;
-    let t72 = p.i4yz * t14;
-    let t73 = (t0 * t3 * t5 * t7 - t0 * t2 * t4 * t7 + t1 * t2 * t5 * t7
-        + t1 * t3 * t4 * t7) * t36 + t38 * t43;
-    let t74 = p.c5x + t31 * t36 + t37 * t43;
-    let t75 = p.c5z + t19 * t36 + t14 * t43;
-    let t76 = t38 * t75 - t14 * t73;
-    let t77 = t14 * t74 - t37 * t75;
-    let t78 = t37 * t73 - t38 * t74;
-    let t79 = p.o4x * t5 * t6;
-    let t80 = p.o4z * t4 * t6;
-    let t81 = p.c5z * t6;
-    let t82 = p.o3x * t2 * t5 * t6 + p.o3x * t3 * t4 * t6 + t79 + t80 + t81;
-    let t83 = p.o4x * t5 * t7;
-    let t84 = p.o4z * t4 * t7;
-    let t85 = p.c5z * t7;
-    let t86 = -p.o3x * t2 * t5 * t7 - p.o3x * t3 * t4 * t7 - t83 - t84 - t85;
-    let t87 = p.c5x * t6;
-    let t88 = t62 - p.o5x - t61 - t63 + t64 - t87;
-    let t89 = t79 + t80 + t81;
-    let t90 = -t83 - t84 - t85;
-    let t91 = t64 - p.o5x - t63 - t87;
-    let t92 = -p.o5x - t87;
-    let t93 = p.i5xz * t37;
-    let t94 = p.i5yz * t38;
-    let t95 = p.i5zz * t14;
-    let t96 = p.i5xx * t7 + p.i5xy * t6;
-    let t97 = p.i5xy * t7 + p.i5yy * t6;
-    let t98 = p.i5xz * t7;
-    let t99 = p.i5yz * t6;
-    let t100 = t37 * t96;
-    let t101 = t38 * t97;
-    let t102 = t14 * (t98 + t99);
-    let t103 = t7 * t96;
-    let t104 = t6 * t97;
-    let t105 = p.o6x * t7 * t7;
-    let t106 = p.o6x * t6 * t7 * t8;
-    let t107 = p.o6x * t6 * t7 * t9;
-    let t108 = p.c6x + t31 * t46 + t105 + t37 * t49;
-    let t109 = p.c6y
-        + (t0 * t2 * t5 * t9 - t0 * t2 * t4 * t7 * t8 + t0 * t3 * t4 * t9
-            + t0 * t3 * t5 * t7 * t8 + t1 * t2 * t4 * t9 + t1 * t2 * t5 * t7 * t8
-            + t1 * t3 * t4 * t7 * t8 - t1 * t3 * t5 * t9) * t46 + t106 + t47 * t49;
-    let t110 = p.c6z
-        + (t0 * t2 * t4 * t7 * t9 + t0 * t2 * t5 * t8 + t0 * t3 * t4 * t8
-            - t0 * t3 * t5 * t7 * t9 + t1 * t2 * t4 * t8 - t1 * t2 * t5 * t7 * t9
-            - t1 * t3 * t4 * t7 * t9 - t1 * t3 * t5 * t8) * t46 - t107 + t48 * t49;
-    let t111 = t47 * t110 - t48 * t109;
-    let t112 = t48 * t108 - t37 * t110;
-    let t113 = t37 * t109 - t47 * t108;
-    let t114 = p.c6x + t105 + (t2 * t4 * t6 - t3 * t5 * t6) * t44
-        + (-t3 * t4 * t6 - t2 * t5 * t6) * t45;
-    let t115 = p.c6y + t106
-        + (t2 * t5 * t9 - t2 * t4 * t7 * t8 + t3 * t4 * t9 + t3 * t5 * t7 * t8) * t44
-        + (t2 * t4 * t9 + t2 * t5 * t7 * t8 + t3 * t4 * t7 * t8 - t3 * t5 * t9) * t45;
-    let t116 = p.c6z - t107
-        + (t2 * t4 * t7 * t9 + t2 * t5 * t8 + t3 * t4 * t8 - t3 * t5 * t7 * t9) * t44
-        + (t2 * t4 * t8 - t2 * t5 * t7 * t9 - t3 * t4 * t7 * t9 - t3 * t5 * t8) * t45;
-    let t117 = t6 * t8 * t116 + t6 * t9 * t115;
-    let t118 = -t6 * t9 * t114 - t7 * t116;
-    let t119 = t7 * t115 - t6 * t8 * t114;
-    let t120 = p.c6y * t6 * t9;
-    let t121 = p.c6z * t6 * t8;
-    let t122 = t79 + t80 + t120 + t121;
-    let t123 = p.o5x * t9;
-    let t124 = p.o6x * t6 * t9;
-    let t125 = p.c6x * t6 * t9;
-    let t126 = p.c6z * t7;
-    let t127 = p.o4z * t5 * t9 - p.o4x * t4 * t9 - p.o4x * t5 * t7 * t8
-        - p.o4z * t4 * t7 * t8 - t123 - t124 - t125 - t126;
-    let t128 = p.o5x * t8;
-    let t129 = p.o6x * t6 * t8;
-    let t130 = p.c6x * t6 * t8;
-    let t131 = p.c6y * t7;
-    let t132 = p.o4x * t5 * t7 * t9 - p.o4x * t4 * t8 + p.o4z * t4 * t7 * t9
-        + p.o4z * t5 * t8 - t128 - t129 - t130 + t131;
-    let t133 = t120 + t121;
-    let t134 = -t123 - t124 - t125 - t126;
-    let t135 = t131 - t128 - t129 - t130;
-    let t136 = p.c6z * t9 - p.c6y * t8;
-    let t137 = p.o6x * t8 + p.c6x * t8;
-    let t138 = -p.o6x * t9 - p.c6x * t9;
-    let t139 = p.i6xx * t37;
-    let t140 = p.i6xy * t47;
-    let t141 = p.i6xz * t48;
-    let t142 = p.i6xx * t7;
-    let t143 = p.i6xy * t6 * t8;
-    let t144 = p.i6xz * t6 * t9;
-    let t145 = t142 + t143 - t144;
-    let t146 = p.i6xy * t7 + p.i6yy * t6 * t8 - p.i6yz * t6 * t9;
-    let t147 = p.i6xz * t7 + p.i6yz * t6 * t8 - p.i6zz * t6 * t9;
-    let t148 = p.i6xy * t9;
-    let t149 = p.i6xz * t8;
-    let t150 = t148 + t149;
-    let t151 = p.i6yy * t9 + p.i6yz * t8;
-    let t152 = p.i6yz * t9 + p.i6zz * t8;
-    let t153 = t37 * t145;
-    let t154 = t47 * t146;
-    let t155 = t48 * t147;
-    let t156 = t7 * t145;
-    let t157 = t6 * t8 * t146;
-    let t158 = t6 * t9 * t147;
-    let t159 = t7 * t150;
-    let t160 = t6 * t8 * t151;
-    let t161 = t6 * t9 * t152;
-    let t162 = p.c6z * p.c6z;
-    let t163 = p.c6y * p.c6y;
-    let t164 = p.i2yz * t0 - p.i2xy * t1
-        + p.m2 * (p.c2x * p.c2y * t1 - p.c2y * p.c2z * t0) + t56 + t57
-        + p.m3 * (t51 * t54 + t53 * t55) + t71 + t72 + p.m4 * (t58 * t67 + t60 * t68)
-        + p.m5 * (t76 * t82 + t77 * t86 + t78 * t88) + t100 + t101 + t102
-        + p.m6 * (t111 * t117 + t112 * t118 + t113 * t119) + t153 + t154 + t155;
-    let t165 = t56 + t57 + p.m3 * (p.c3z * t51 - p.c3x * t53) + t71 + t72
-        + p.m4 * (t58 * t69 + t60 * t70) + t100 + t101 + t102
-        + p.m5 * (t76 * t89 + t77 * t90 + t78 * t91) + t153 + t154 + t155
-        + p.m6 * (t111 * t122 + t112 * t127 + t113 * t132);
-    let t166 = t71 + t72 + p.m4 * (p.c4z * t58 - p.c4x * t60) + t100 + t101 + t102
-        + p.m5 * (p.c5z * t6 * t76 - p.c5z * t7 * t77 + t78 * t92) + t153 + t154 + t155
-        + p.m6 * (t111 * t133 + t112 * t134 + t113 * t135);
-    let t167 = t93 + t94 + t95 + p.m5 * p.c5x * t77
-        + p.m6 * (t111 * t136 + t112 * t137 + t113 * t138) + t37 * t150 + t47 * t151
-        + t48 * t152;
-    let t168 = t139 + t140 + t141 + p.m6 * (p.c6y * t113 - p.c6z * t112);
-    let t169 = p.i3yy + p.i4yy + p.m3 * (p.c3z * t54 - p.c3x * t55)
-        + p.m4 * (t67 * t69 + t68 * t70) + t103 + t104
-        + p.m5 * (t82 * t89 + t86 * t90 + t88 * t91) + t156 + t157 - t158
-        + p.m6 * (t117 * t122 + t118 * t127 + t119 * t132);
-    let t170 = p.i4yy + p.m4 * (p.c4z * t67 - p.c4x * t68) + t103 + t104
-        + p.m5 * (p.c5z * t6 * t82 - p.c5z * t7 * t86 + t88 * t92) + t156 + t157 - t158
-        + p.m6 * (t117 * t133 + t118 * t134 + t119 * t135);
-    let t171 = t98 + t99 + p.m5 * p.c5x * t86
-        + p.m6 * (t117 * t136 + t118 * t137 + t119 * t138) + t159 + t160 - t161;
-    let t172 = t142 + t143 - t144 + p.m6 * (p.c6y * t119 - p.c6z * t118);
-    let t173 = p.i4yy + p.m4 * (p.c4z * t69 - p.c4x * t70) + t103 + t104
-        + p.m5 * (p.c5z * t6 * t89 - p.c5z * t7 * t90 + t91 * t92) + t156 + t157 - t158
-        + p.m6 * (t122 * t133 + t127 * t134 + t132 * t135);
-    let t174 = t98 + t99 + p.m5 * p.c5x * t90 + t159 + t160 - t161
-        + p.m6 * (t122 * t136 + t127 * t137 + t132 * t138);
-    let t175 = t142 + t143 - t144 + p.m6 * (p.c6y * t132 - p.c6z * t127);
-    let t176 = t98 + t99 - p.m5 * p.c5x * p.c5z * t7 + t159 + t160 - t161
-        + p.m6 * (t133 * t136 + t134 * t137 + t135 * t138);
-    let t177 = t142 + t143 - t144 - p.o5x * p.m6 * p.c6y * t8 + p.o5x * p.m6 * p.c6z * t9
-        - p.o6x * p.m6 * p.c6y * t6 * t8 + p.o6x * p.m6 * p.c6z * t6 * t9
-        - p.m6 * p.c6x * p.c6y * t6 * t8 + p.m6 * p.c6x * p.c6z * t6 * t9
-        + p.m6 * p.c6y * p.c6y * t7 + p.m6 * p.c6z * p.c6z * t7;
-    let t178 = t148 + t149 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
-        - p.m6 * p.c6x * p.c6y * t9 - p.m6 * p.c6x * p.c6z * t8;
+    let t0 = q1.sin();
+    let t1 = q2.cos();
+    let t2 = q2.sin();
+    let t3 = q3.cos();
+    let t4 = q3.sin();
+    let t5 = q4.cos();
+    let t6 = q4.sin();
+    let t7 = q5.cos();
+    let t8 = q5.sin();
+    let t9 = q6.cos();
+    let t10 = q6.sin();
+    let t11 = q1.cos();
+    let t12 = -t0;
+    let t13 = t0;
+    let t14 = t1 * t11;
+    let t15 = t2 * t11;
+    let t16 = t1 * t13;
+    let t17 = t2 * t13;
+    let t18 = -t2;
+    let t19 = t1;
+    let t20 = p.o1z + p.o2z;
+    let t21 = t3 * t14 - t4 * t15;
+    let t22 = t4 * t14 + t3 * t15;
+    let t23 = p.o3x * t14;
+    let t24 = t3 * t16 - t4 * t17;
+    let t25 = t4 * t16 + t3 * t17;
+    let t26 = p.o3x * t16;
+    let t27 = t3 * t18 - t4 * t19;
+    let t28 = t4 * t18 + t3 * t19;
+    let t29 = t20 + p.o3x * t18;
+    let t30 = t5 * t21 - t6 * t22;
+    let t31 = t6 * t21 + t5 * t22;
+    let t32 = t23 + p.o4x * t21 + p.o4z * t22;
+    let t33 = t5 * t24 - t6 * t25;
+    let t34 = t6 * t24 + t5 * t25;
+    let t35 = t26 + p.o4x * t24 + p.o4z * t25;
+    let t36 = t5 * t27 - t6 * t28;
+    let t37 = t6 * t27 + t5 * t28;
+    let t38 = t29 + p.o4x * t27 + p.o4z * t28;
+    let t39 = t7 * t30 + t8 * t12;
+    let t40 = t7 * t12 - t8 * t30;
+    let t41 = t32 + p.o5x * t30;
+    let t42 = t7 * t33 + t8 * t11;
+    let t43 = t7 * t11 - t8 * t33;
+    let t44 = t35 + p.o5x * t33;
+    let t45 = t7 * t36;
+    let t46 = -t8 * t36;
+    let t47 = t38 + p.o5x * t36;
+    let t48 = t9 * t40 + t10 * t31;
+    let t49 = t9 * t31 - t10 * t40;
+    let t50 = t41 + p.o6x * t39;
+    let t51 = t9 * t43 + t10 * t34;
+    let t52 = t9 * t34 - t10 * t43;
+    let t53 = t44 + p.o6x * t42;
+    let t54 = t9 * t46 + t10 * t37;
+    let t55 = t9 * t37 - t10 * t46;
+    let t56 = t47 + p.o6x * t45;
+    let t57 = p.c1x * t11 + p.c1y * t12;
+    let t58 = p.c1x * t13 + p.c1y * t11;
+    let t59 = p.o1z + p.c1z;
+    let t60 = -t11 * t20;
+    let t61 = t12 * t20;
+    let t62 = p.c2x * t14 + p.c2y * t12 + p.c2z * t15;
+    let t63 = p.c2x * t16 + p.c2y * t11 + p.c2z * t17;
+    let t64 = t20 + p.c2x * t18 + p.c2z * t19;
+    let t65 = p.i2xx * t14 + p.i2xy * t12 + p.i2xz * t15;
+    let t66 = p.i2xy * t14 + p.i2yy * t12 + p.i2yz * t15;
+    let t67 = p.i2xz * t14 + p.i2yz * t12 + p.i2zz * t15;
+    let t68 = p.i2xx * t16 + p.i2xy * t11 + p.i2xz * t17;
+    let t69 = p.i2xz * t16 + p.i2yz * t11 + p.i2zz * t17;
+    let t70 = p.m2 * t62;
+    let t71 = p.m2 * t63;
+    let t72 = p.m2 * t64;
+    let t73 = p.m2 * (t62 * t62 + t63 * t63 + t64 * t64);
+    let t74 = -t11 * t29;
+    let t75 = t12 * t29;
+    let t76 = t11 * t23 - t12 * t26;
+    let t77 = t23 + p.c3x * t21 + p.c3y * t12 + p.c3z * t22;
+    let t78 = t26 + p.c3x * t24 + p.c3y * t11 + p.c3z * t25;
+    let t79 = t29 + p.c3x * t27 + p.c3z * t28;
+    let t80 = p.i3xx * t21 + p.i3xy * t12 + p.i3xz * t22;
+    let t81 = p.i3xy * t21 + p.i3yy * t12 + p.i3yz * t22;
+    let t82 = p.i3xz * t21 + p.i3yz * t12 + p.i3zz * t22;
+    let t83 = p.i3xx * t24 + p.i3xy * t11 + p.i3xz * t25;
+    let t84 = p.i3xz * t24 + p.i3yz * t11 + p.i3zz * t25;
+    let t85 = p.m3 * t77;
+    let t86 = p.m3 * t78;
+    let t87 = p.m3 * t79;
+    let t88 = p.m3 * (t77 * t77 + t78 * t78 + t79 * t79);
+    let t89 = -t11 * t38;
+    let t90 = t12 * t38;
+    let t91 = t11 * t32 - t12 * t35;
+    let t92 = t32 + p.c4x * t30 + p.c4y * t12 + p.c4z * t31;
+    let t93 = t35 + p.c4x * t33 + p.c4y * t11 + p.c4z * t34;
+    let t94 = t38 + p.c4x * t36 + p.c4z * t37;
+    let t95 = p.i4xx * t30 + p.i4xy * t12 + p.i4xz * t31;
+    let t96 = p.i4xy * t30 + p.i4yy * t12 + p.i4yz * t31;
+    let t97 = p.i4xz * t30 + p.i4yz * t12 + p.i4zz * t31;
+    let t98 = p.i4xx * t33 + p.i4xy * t11 + p.i4xz * t34;
+    let t99 = p.i4xz * t33 + p.i4yz * t11 + p.i4zz * t34;
+    let t100 = p.m4 * t92;
+    let t101 = p.m4 * t93;
+    let t102 = p.m4 * t94;
+    let t103 = p.m4 * (t92 * t92 + t93 * t93 + t94 * t94);
+    let t104 = t37 * t44 - t34 * t47;
+    let t105 = t31 * t47 - t37 * t41;
+    let t106 = t34 * t41 - t31 * t44;
+    let t107 = t41 + p.c5x * t39 + p.c5z * t31;
+    let t108 = t44 + p.c5x * t42 + p.c5z * t34;
+    let t109 = t47 + p.c5x * t45 + p.c5z * t37;
+    let t110 = p.i5xx * t39 + p.i5xy * t40 + p.i5xz * t31;
+    let t111 = p.i5xy * t39 + p.i5yy * t40 + p.i5yz * t31;
+    let t112 = p.i5xz * t39 + p.i5yz * t40 + p.i5zz * t31;
+    let t113 = p.i5xx * t42 + p.i5xy * t43 + p.i5xz * t34;
+    let t114 = p.i5xy * t42 + p.i5yy * t43 + p.i5yz * t34;
+    let t115 = p.i5xz * t42 + p.i5yz * t43 + p.i5zz * t34;
+    let t116 = p.m5 * t107;
+    let t117 = p.m5 * t108;
+    let t118 = p.m5 * t109;
+    let t119 = p.m5 * (t107 * t107 + t108 * t108 + t109 * t109);
+    let t120 = t45 * t53 - t42 * t56;
+    let t121 = t39 * t56 - t45 * t50;
+    let t122 = t42 * t50 - t39 * t53;
+    let t123 = t50 + p.c6x * t39 + p.c6y * t48 + p.c6z * t49;
+    let t124 = t53 + p.c6x * t42 + p.c6y * t51 + p.c6z * t52;
+    let t125 = t56 + p.c6x * t45 + p.c6y * t54 + p.c6z * t55;
+    let t126 = p.i6xx * t39 + p.i6xy * t48 + p.i6xz * t49;
+    let t127 = p.i6xy * t39 + p.i6yy * t48 + p.i6yz * t49;
+    let t128 = p.i6xz * t39 + p.i6yz * t48 + p.i6zz * t49;
+    let t129 = p.i6xx * t42 + p.i6xy * t51 + p.i6xz * t52;
+    let t130 = p.i6xy * t42 + p.i6yy * t51 + p.i6yz * t52;
+    let t131 = p.i6xz * t42 + p.i6yz * t51 + p.i6zz * t52;
+    let t132 = p.m6 * t123;
+    let t133 = p.m6 * t124;
+    let t134 = p.m6 * t125;
+    let t135 = p.m6 * (t123 * t123 + t124 * t124 + t125 * t125);
+    let t136 = (t39 * t126 + t48 * t127 + t49 * t128) - t123 * t132 + t135;
+    let t137 = (t42 * t126 + t51 * t127 + t52 * t128) - t124 * t132;
+    let t138 = (t45 * t126 + t54 * t127 + t55 * t128) - t125 * t132;
+    let t139 = (t42 * t129 + t51 * t130 + t52 * t131) + t135 - t124 * t133;
+    let t140 = (t45 * t129 + t54 * t130 + t55 * t131) - t125 * t133;
+    let t141 = (t45 * (p.i6xx * t45 + p.i6xy * t54 + p.i6xz * t55)
+        + t54 * (p.i6xy * t45 + p.i6yy * t54 + p.i6yz * t55)
+        + t55 * (p.i6xz * t45 + p.i6yz * t54 + p.i6zz * t55)) + t135 - t125 * t134;
+    let t142 = t39 * t136 + t42 * t137 + t45 * t138 + t122 * t133 - t121 * t134;
+    let t143 = t39 * t137 + t42 * t139 + t45 * t140 + t120 * t134 - t122 * t132;
+    let t144 = t39 * t138 + t42 * t140 + t45 * t141 + t121 * t132 - t120 * t133;
+    let t145 = p.m6 * t120 - t45 * t133 + t42 * t134;
+    let t146 = p.m6 * t121 - t39 * t134 + t45 * t132;
+    let t147 = p.m6 * t122 - t42 * t132 + t39 * t133;
+    let t148 = p.m5 + p.m6;
+    let t149 = t116 + t132;
+    let t150 = t117 + t133;
+    let t151 = t118 + t134;
+    let t152 = ((t39 * t110 + t40 * t111 + t31 * t112) - t107 * t116 + t119) + t136;
+    let t153 = ((t42 * t110 + t43 * t111 + t34 * t112) - t108 * t116) + t137;
+    let t154 = ((t45 * t110 + t46 * t111 + t37 * t112) - t109 * t116) + t138;
+    let t155 = ((t42 * t113 + t43 * t114 + t34 * t115) + t119 - t108 * t117) + t139;
+    let t156 = ((t45 * t113 + t46 * t114 + t37 * t115) - t109 * t117) + t140;
+    let t157 = ((t45 * (p.i5xx * t45 + p.i5xy * t46 + p.i5xz * t37)
+        + t46 * (p.i5xy * t45 + p.i5yy * t46 + p.i5yz * t37)
+        + t37 * (p.i5xz * t45 + p.i5yz * t46 + p.i5zz * t37)) + t119 - t109 * t118)
+        + t141;
+    let t158 = t31 * t152 + t34 * t153 + t37 * t154 + t106 * t150 - t105 * t151;
+    let t159 = t31 * t153 + t34 * t155 + t37 * t156 + t104 * t151 - t106 * t149;
+    let t160 = t31 * t154 + t34 * t156 + t37 * t157 + t105 * t149 - t104 * t150;
+    let t161 = t104 * t148 - t37 * t150 + t34 * t151;
+    let t162 = t105 * t148 - t31 * t151 + t37 * t149;
+    let t163 = t106 * t148 - t34 * t149 + t31 * t150;
+    let t164 = p.m4 + t148;
+    let t165 = t100 + t149;
+    let t166 = t101 + t150;
+    let t167 = t102 + t151;
+    let t168 = ((t30 * t95 + t12 * t96 + t31 * t97) - t92 * t100 + t103) + t152;
+    let t169 = ((t33 * t95 + t11 * t96 + t34 * t97) - t93 * t100) + t153;
+    let t170 = ((t36 * t95 + t37 * t97) - t94 * t100) + t154;
+    let t171 = ((t33 * t98 + t11 * (p.i4xy * t33 + p.i4yy * t11 + p.i4yz * t34)
+        + t34 * t99) + t103 - t93 * t101) + t155;
+    let t172 = ((t36 * t98 + t37 * t99) - t94 * t101) + t156;
+    let t173 = t12 * t170 + t11 * t172 + t90 * t165 - t89 * t166;
+    let t174 = t89 * t164 + t11 * t167;
+    let t175 = t90 * t164 - t12 * t167;
+    let t176 = t91 * t164 - t11 * t165 + t12 * t166;
+    let t177 = p.m3 + t164;
+    let t178 = t85 + t165;
+    let t179 = t86 + t166;
+    let t180 = t87 + t167;
+    let t181 = ((t21 * t80 + t12 * t81 + t22 * t82) - t77 * t85 + t88) + t168;
+    let t182 = ((t24 * t80 + t11 * t81 + t25 * t82) - t78 * t85) + t169;
+    let t183 = ((t27 * t80 + t28 * t82) - t79 * t85) + t170;
+    let t184 = ((t24 * t83 + t11 * (p.i3xy * t24 + p.i3yy * t11 + p.i3yz * t25)
+        + t25 * t84) + t88 - t78 * t86) + t171;
+    let t185 = ((t27 * t83 + t28 * t84) - t79 * t86) + t172;
+    let t186 = t12 * t183 + t11 * t185 + t75 * t178 - t74 * t179;
+    let t187 = t74 * t177 + t11 * t180;
+    let t188 = t75 * t177 - t12 * t180;
+    let t189 = p.m2 + t177;
+    let t190 = t72 + t180;
+    let t191 = ((t16 * t65 + t11 * t66 + t17 * t67) - t63 * t70) + t182;
+    let t192 = t12 * (((t18 * t65 + t19 * t67) - t64 * t70) + t183)
+        + t11 * (((t18 * t68 + t19 * t69) - t64 * t71) + t185) + t61 * (t70 + t178)
+        - t60 * (t71 + t179);
+    let t193 = t12 * (t12 * t181 + t11 * t182 + t76 * t179 - t75 * t180);
+    let t194 = t11 * (t12 * t182 + t11 * t184 + t74 * t180 - t76 * t178);
+    let t195 = t193 + t194 + t60 * t187 + t61 * t188;
+    let t196 = t12 * (t12 * t168 + t11 * t169 + t91 * t166 - t90 * t167);
+    let t197 = t11 * (t12 * t169 + t11 * t171 + t89 * t167 - t91 * t165);
+    let t198 = t196 + t197 + t60 * t174 + t61 * t175;
+    let t199 = t12 * t158;
+    let t200 = t11 * t159;
+    let t201 = t199 + t200 + t60 * t161 + t61 * t162;
+    let t202 = t12 * t142;
+    let t203 = t11 * t143;
+    let t204 = t202 + t203 + t60 * t145 + t61 * t146;
+    let t205 = t196 + t197 + t74 * t174 + t75 * t175 + t76 * t176;
+    let t206 = t199 + t200 + t74 * t161 + t75 * t162 + t76 * t163;
+    let t207 = t202 + t203 + t74 * t145 + t75 * t146 + t76 * t147;
+    let t208 = t199 + t200 + t89 * t161 + t90 * t162 + t91 * t163;
+    let t209 = t202 + t203 + t89 * t145 + t90 * t146 + t91 * t147;
+    let t210 = t31 * t142 + t34 * t143 + t37 * t144 + t104 * t145 + t105 * t146
+        + t106 * t147;
     [
         [
-            p.i1zz + p.m1 * (p.c1y * p.c1y + p.c1x * p.c1x)
-                + p.m2 * (p.c2y * p.c2y * t0 * t0 + t50 * t50 + p.c2y * p.c2y * t1 * t1)
-                - t1 * (p.i2xz * t0 - p.i2xx * t1) + t0 * (p.i2zz * t0 - p.i2xz * t1)
-                + p.m3 * (t51 * t51 + t52 * t52 + t53 * t53)
-                + t12 * (p.i3xx * t12 + p.i3xz * t10)
-                + t10 * (p.i3xz * t12 + p.i3zz * t10)
-                + p.m4 * (t58 * t58 + t59 * t59 + t60 * t60)
-                + t25 * (p.i4xx * t25 + p.i4xz * t14)
-                + t14 * (p.i4xz * t25 + p.i4zz * t14)
-                + p.m5 * (t76 * t76 + t77 * t77 + t78 * t78)
-                + t37 * (p.i5xx * t37 + p.i5xy * t38 + p.i5xz * t14)
-                + t38 * (p.i5xy * t37 + p.i5yy * t38 + p.i5yz * t14)
-                + t14 * (t93 + t94 + t95)
-                + p.m6 * (t111 * t111 + t112 * t112 + t113 * t113)
-                + t37 * (t139 + t140 + t141)
-                + t47 * (p.i6xy * t37 + p.i6yy * t47 + p.i6yz * t48)
-                + t48 * (p.i6xz * t37 + p.i6yz * t47 + p.i6zz * t48),
-            t164,
-            t165,
-            t166,
-            t167,
-            t168,
-        ],
-        [
-            t164,
-            p.i2yy + p.i3yy + p.i4yy + p.m2 * (p.c2z * p.c2z + p.c2x * p.c2x)
-                + p.m3 * (t54 * t54 + t55 * t55) + p.m4 * (t67 * t67 + t68 * t68)
-                + p.m5 * (t82 * t82 + t86 * t86 + t88 * t88) + t103 + t104
-                + p.m6 * (t117 * t117 + t118 * t118 + t119 * t119) + t156 + t157 - t158,
-            t169,
-            t170,
-            t171,
-            t172,
-        ],
-        [
-            t165,
-            t169,
-            p.i3yy + p.i4yy + p.m3 * (p.c3z * p.c3z + p.c3x * p.c3x)
-                + p.m4 * (t69 * t69 + t70 * t70) + t103 + t104
-                + p.m5 * (t89 * t89 + t90 * t90 + t91 * t91) + t156 + t157 - t158
-                + p.m6 * (t122 * t122 + t127 * t127 + t132 * t132),
+            (p.i1zz + p.m1 * (t57 * t57 + t58 * t58 + t59 * t59) - t59 * (p.m1 * t59))
+                + (((t18 * (p.i2xx * t18 + p.i2xz * t19)
+                    + t19 * (p.i2xz * t18 + p.i2zz * t19)) + t73 - t64 * t72)
+                    + (((t27 * (p.i3xx * t27 + p.i3xz * t28)
+                        + t28 * (p.i3xz * t27 + p.i3zz * t28)) + t88 - t79 * t87)
+                        + (((t36 * (p.i4xx * t36 + p.i4xz * t37)
+                            + t37 * (p.i4xz * t36 + p.i4zz * t37)) + t103 - t94 * t102)
+                            + t157))),
+            t192,
+            t186,
             t173,
-            t174,
-            t175,
+            t160,
+            t144,
         ],
         [
-            t166,
-            t170,
+            t192,
+            t12
+                * (t12 * (((t14 * t65 + t12 * t66 + t15 * t67) - t62 * t70 + t73) + t181)
+                    + t11 * t191 - t61 * t190)
+                + t11
+                    * (t12 * t191
+                        + t11
+                            * (((t16 * t68
+                                + t11 * (p.i2xy * t16 + p.i2yy * t11 + p.i2yz * t17)
+                                + t17 * t69) + t73 - t63 * t71) + t184) + t60 * t190)
+                + t60 * (t60 * t189 + t11 * t190) + t61 * (t61 * t189 - t12 * t190),
+            t195,
+            t198,
+            t201,
+            t204,
+        ],
+        [
+            t186,
+            t195,
+            t193 + t194 + t74 * t187 + t75 * t188
+                + t76 * (t76 * t177 - t11 * t178 + t12 * t179),
+            t205,
+            t206,
+            t207,
+        ],
+        [
             t173,
-            p.i4yy + p.m4 * (p.c4z * p.c4z + p.c4x * p.c4x) + t103 + t104
-                + p.m5 * (p.c5z * p.c5z * t6 * t6 + p.c5z * p.c5z * t7 * t7 + t92 * t92)
-                + t156 + t157 - t158 + p.m6 * (t133 * t133 + t134 * t134 + t135 * t135),
-            t176,
-            t177,
+            t198,
+            t205,
+            t196 + t197 + t89 * t174 + t90 * t175 + t91 * t176,
+            t208,
+            t209,
         ],
         [
-            t167,
-            t171,
-            t174,
-            t176,
-            p.i5zz + p.i6zz + p.m5 * p.c5x * p.c5x
-                + t9
-                    * (t9 * (p.i6yy - p.i6zz + p.m6 * (t162 - t163))
-                        + 2.0 * t8 * (p.i6yz - p.m6 * p.c6y * p.c6z))
-                + p.m6 * (t163 + p.c6x * p.c6x + p.o6x * (p.o6x + 2.0 * p.c6x)),
-            t178,
+            t160,
+            t201,
+            t206,
+            t208,
+            t31 * t158 + t34 * t159 + t37 * t160 + t104 * t161 + t105 * t162
+                + t106 * t163,
+            t210,
         ],
-        [t168, t172, t175, t177, t178, p.i6xx + p.m6 * (t162 + t163)],
+        [t144, t204, t207, t209, t210, p.i6xx + p.m6 * (p.c6z * p.c6z + p.c6y * p.c6y)],
     ]
 }
 /// C(q, q̇) of eq. 1, derived from M by the Christoffel symbols of the first kind, C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ (Ṁ − 2C skew-symmetric, Property 2).
@@ -577,6 +554,7 @@ pub fn coriolis_matrix(
     q: &[f64; DOF],
     dq: &[f64; DOF],
 ) -> [[f64; DOF]; DOF] {
+    let q1 = q[0];
     let q2 = q[1];
     let q3 = q[2];
     let q4 = q[3];
@@ -588,1157 +566,792 @@ pub fn coriolis_matrix(
     let dq4 = dq[3];
     let dq5 = dq[4];
     let dq6 = dq[5];
-    let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = t0 * t2;
-    let t11 = t1 * t3;
-    let t12 = t10 - t11;
-    let t13 = p.o3x * t0;
-    let t14 = -t0 * t3 - t1 * t2;
-    let t15 = p.o3x * t1;
-    let t16 = p.o4x * t2;
-    let t17 = p.o4z * t3;
-    let t18 = t0 * t2 * t4;
-    let t19 = t0 * t3 * t5;
-    let t20 = t1 * t2 * t5;
-    let t21 = t1 * t3 * t4;
-    let t22 = t18 - t19 - t20 - t21;
-    let t23 = t0 * t2 * t5;
-    let t24 = t0 * t3 * t4;
-    let t25 = t1 * t2 * t4;
-    let t26 = t1 * t3 * t5;
-    let t27 = t23 + t24 + t25 - t26;
-    let t28 = p.o4x * t0 * t2;
-    let t29 = p.o4x * t1 * t3;
-    let t30 = p.o4z * t0 * t3;
-    let t31 = p.o4z * t1 * t2;
-    let t32 = t13 + t28 - t29 + t30 + t31;
-    let t33 = t26 - t23 - t24 - t25;
-    let t34 = p.o4x * t0 * t3;
-    let t35 = p.o4x * t1 * t2;
-    let t36 = p.o4z * t0 * t2;
-    let t37 = p.o4z * t1 * t3;
-    let t38 = p.o2z - t15 - t34 - t35 + t36 - t37;
-    let t39 = t2 * t4 * t6;
-    let t40 = t3 * t5 * t6;
-    let t41 = t39 - t40;
-    let t42 = p.o5x * t2 * t4;
-    let t43 = p.o5x * t3 * t5;
-    let t44 = -t3 * t4 * t6 - t2 * t5 * t6;
-    let t45 = p.o5x * t2 * t5;
-    let t46 = p.o5x * t3 * t4;
-    let t47 = t0 * t2 * t4 * t6;
-    let t48 = t0 * t3 * t5 * t6;
-    let t49 = t1 * t2 * t5 * t6;
-    let t50 = t1 * t3 * t4 * t6;
-    let t51 = t47 - t48 - t49 - t50;
-    let t52 = t0 * t2 * t4 * t7;
-    let t53 = t0 * t3 * t5 * t7;
-    let t54 = t1 * t2 * t5 * t7;
-    let t55 = t1 * t3 * t4 * t7;
-    let t56 = t53 - t52 + t54 + t55;
-    let t57 = p.o5x * t0 * t2 * t4;
-    let t58 = p.o5x * t0 * t3 * t5;
-    let t59 = p.o5x * t1 * t2 * t5;
-    let t60 = p.o5x * t1 * t3 * t4;
-    let t61 = t13 + t28 - t29 + t30 + t31 + t57 - t58 - t59 - t60;
-    let t62 = t0 * t2 * t5 * t6;
-    let t63 = t0 * t3 * t4 * t6;
-    let t64 = t1 * t2 * t4 * t6;
-    let t65 = t1 * t3 * t5 * t6;
-    let t66 = t65 - t62 - t63 - t64;
-    let t67 = t0 * t2 * t5 * t7 + t0 * t3 * t4 * t7 + t1 * t2 * t4 * t7
-        - t1 * t3 * t5 * t7;
-    let t68 = p.o5x * t0 * t2 * t5;
-    let t69 = p.o5x * t0 * t3 * t4;
-    let t70 = p.o5x * t1 * t2 * t4;
-    let t71 = p.o5x * t1 * t3 * t5;
-    let t72 = p.o2z - t15 - t34 - t35 + t36 - t37 - t68 - t69 - t70 + t71;
-    let t73 = t2 * t4 * t7 * t8;
-    let t74 = t2 * t5 * t9;
-    let t75 = t3 * t4 * t9;
-    let t76 = t3 * t5 * t7 * t8;
-    let t77 = t74 - t73 + t75 + t76;
-    let t78 = t2 * t4 * t7 * t9;
-    let t79 = t2 * t5 * t8;
-    let t80 = t3 * t4 * t8;
-    let t81 = t3 * t5 * t7 * t9;
-    let t82 = t78 + t79 + t80 - t81;
-    let t83 = p.o6x * t2 * t4 * t6;
-    let t84 = p.o6x * t3 * t5 * t6;
-    let t85 = p.o3x + t16 + t17 + t42 - t43 + t83 - t84;
-    let t86 = t2 * t4 * t9;
-    let t87 = t2 * t5 * t7 * t8;
-    let t88 = t3 * t4 * t7 * t8;
-    let t89 = t3 * t5 * t9;
-    let t90 = t86 + t87 + t88 - t89;
-    let t91 = t2 * t4 * t8 - t2 * t5 * t7 * t9 - t3 * t4 * t7 * t9 - t3 * t5 * t8;
-    let t92 = p.o6x * t2 * t5 * t6;
-    let t93 = p.o6x * t3 * t4 * t6;
-    let t94 = p.o4z * t2 - p.o4x * t3 - t45 - t46 - t92 - t93;
-    let t95 = t0 * t2 * t4 * t7 * t8;
-    let t96 = t0 * t2 * t5 * t9;
-    let t97 = t0 * t3 * t4 * t9;
-    let t98 = t0 * t3 * t5 * t7 * t8;
-    let t99 = t1 * t2 * t4 * t9;
-    let t100 = t1 * t2 * t5 * t7 * t8;
-    let t101 = t1 * t3 * t4 * t7 * t8;
-    let t102 = t1 * t3 * t5 * t9;
-    let t103 = t96 - t95 + t97 + t98 + t99 + t100 + t101 - t102;
-    let t104 = t0 * t2 * t4 * t7 * t9;
-    let t105 = t0 * t2 * t5 * t8;
-    let t106 = t0 * t3 * t4 * t8;
-    let t107 = t0 * t3 * t5 * t7 * t9;
-    let t108 = t1 * t2 * t4 * t8;
-    let t109 = t1 * t2 * t5 * t7 * t9;
-    let t110 = t1 * t3 * t4 * t7 * t9;
-    let t111 = t1 * t3 * t5 * t8;
-    let t112 = t104 + t105 + t106 - t107 + t108 - t109 - t110 - t111;
-    let t113 = p.o6x * t0 * t2 * t4 * t6;
-    let t114 = p.o6x * t0 * t3 * t5 * t6;
-    let t115 = p.o6x * t1 * t2 * t5 * t6;
-    let t116 = p.o6x * t1 * t3 * t4 * t6;
-    let t117 = t13 + t28 - t29 + t30 + t31 + t57 - t58 - t59 - t60 + t113 - t114 - t115
-        - t116;
-    let t118 = t0 * t2 * t4 * t9;
-    let t119 = t0 * t2 * t5 * t7 * t8;
-    let t120 = t0 * t3 * t4 * t7 * t8;
-    let t121 = t0 * t3 * t5 * t9;
-    let t122 = t1 * t2 * t4 * t7 * t8;
-    let t123 = t1 * t2 * t5 * t9;
-    let t124 = t1 * t3 * t4 * t9;
-    let t125 = t1 * t3 * t5 * t7 * t8;
-    let t126 = t118 + t119 + t120 - t121 + t122 - t123 - t124 - t125;
-    let t127 = t0 * t2 * t4 * t8 - t0 * t2 * t5 * t7 * t9 - t0 * t3 * t4 * t7 * t9
-        - t0 * t3 * t5 * t8 - t1 * t2 * t4 * t7 * t9 - t1 * t2 * t5 * t8
-        - t1 * t3 * t4 * t8 + t1 * t3 * t5 * t7 * t9;
-    let t128 = p.o6x * t0 * t2 * t5 * t6;
-    let t129 = p.o6x * t0 * t3 * t4 * t6;
-    let t130 = p.o6x * t1 * t2 * t4 * t6;
-    let t131 = p.o6x * t1 * t3 * t5 * t6;
-    let t132 = p.o2z - t15 - t34 - t35 + t36 - t37 - t68 - t69 - t70 + t71 - t128 - t129
-        - t130 + t131;
-    let t133 = p.i2xz * t0;
-    let t134 = p.i2xz * t1;
-    let t135 = p.c3y * t1 * t3 - p.c3y * t0 * t2;
-    let t136 = t13 + p.c3x * t0 * t2 - p.c3x * t1 * t3 + p.c3z * t0 * t3
-        + p.c3z * t1 * t2;
-    let t137 = p.c3y * t0 * t3;
-    let t138 = p.c3y * t1 * t2;
-    let t139 = -t137 - t138;
-    let t140 = p.c3z + p.o3x * t3;
-    let t141 = -p.c3x - p.o3x * t2;
-    let t142 = p.i3xz * t14;
-    let t143 = t22 * t32;
-    let t144 = t33 * t38;
-    let t145 = p.c4x + t143 + t144;
-    let t146 = p.c4z + t27 * t32 + t22 * t38;
-    let t147 = p.c4y * t0 * t3 * t5 - p.c4y * t0 * t2 * t4 + p.c4y * t1 * t2 * t5
-        + p.c4y * t1 * t3 * t4;
-    let t148 = t22 * t145 - t33 * t146;
-    let t149 = p.c4y * t0 * t2 * t5;
-    let t150 = p.c4y * t0 * t3 * t4;
-    let t151 = p.c4y * t1 * t2 * t4;
-    let t152 = p.c4y * t1 * t3 * t5;
-    let t153 = t152 - t149 - t150 - t151;
-    let t154 = p.o3x * t2 * t4;
-    let t155 = p.o3x * t3 * t5;
-    let t156 = p.o4x * t4;
-    let t157 = p.o4z * t5;
-    let t158 = t154 - t155 + t156 - t157;
-    let t159 = p.o3x * t2 * t5;
-    let t160 = p.o3x * t3 * t4;
-    let t161 = p.o4x * t5;
-    let t162 = p.o4z * t4;
-    let t163 = t159 + t160 + t161 + t162;
-    let t164 = p.c4z + t159 + t160 + t161 + t162;
-    let t165 = t155 - p.c4x - t154 - t156 + t157;
-    let t166 = t156 - t157;
-    let t167 = t161 + t162;
-    let t168 = p.c4z + t161 + t162;
-    let t169 = t157 - p.c4x - t156;
-    let t170 = p.i4xz * t33;
-    let t171 = t56 * t61 + t67 * t72;
-    let t172 = p.c5x + t51 * t61 + t66 * t72;
-    let t173 = p.c5z + t27 * t61 + t22 * t72;
-    let t174 = t67 * t173;
-    let t175 = t22 * t171;
-    let t176 = t174 - t175;
-    let t177 = t22 * t172 - t66 * t173;
-    let t178 = t66 * t171 - t67 * t172;
-    let t179 = p.o3x * t2 * t4 * t6;
-    let t180 = p.o3x * t3 * t5 * t6;
-    let t181 = p.o4x * t4 * t6;
-    let t182 = p.o4z * t5 * t6;
-    let t183 = p.o3x * t2 * t4 * t7;
-    let t184 = p.o3x * t3 * t5 * t7;
-    let t185 = p.o4x * t4 * t7;
-    let t186 = p.o4z * t5 * t7;
-    let t187 = p.o3x * t2 * t5 * t6;
-    let t188 = p.o3x * t3 * t4 * t6;
-    let t189 = p.o4x * t5 * t6;
-    let t190 = p.o4z * t4 * t6;
-    let t191 = p.c5z * t6;
-    let t192 = t187 + t188 + t189 + t190 + t191;
-    let t193 = p.o4x * t5 * t7;
-    let t194 = p.o4z * t4 * t7;
-    let t195 = p.c5z * t7;
-    let t196 = -p.o3x * t2 * t5 * t7 - p.o3x * t3 * t4 * t7 - t193 - t194 - t195;
-    let t197 = p.c5x * t6;
-    let t198 = t155 - p.o5x - t154 - t156 + t157 - t197;
-    let t199 = t189 + t190 + t191;
-    let t200 = -t193 - t194 - t195;
-    let t201 = t157 - p.o5x - t156 - t197;
-    let t202 = -p.o5x - t197;
-    let t203 = p.i5xy * t67;
-    let t204 = p.i5xx * t66 + t203 + p.i5xz * t22;
-    let t205 = p.i5xy * t66 + p.i5yy * t67 + p.i5yz * t22;
-    let t206 = p.i5xy * t6;
-    let t207 = p.i5xx * t7 + t206;
-    let t208 = p.i5xy * t7;
-    let t209 = t208 + p.i5yy * t6;
-    let t210 = p.o6x * t7 * t7;
-    let t211 = p.o6x * t6 * t7 * t8;
-    let t212 = t112 * t117;
-    let t213 = p.o6x * t6 * t7 * t9;
-    let t214 = t127 * t132;
-    let t215 = t212 - t213 + t214;
-    let t216 = p.c6x + t51 * t117 + t210 + t66 * t132;
-    let t217 = p.c6y + t103 * t117 + t211 + t126 * t132;
-    let t218 = p.c6z + t212 - t213 + t214;
-    let t219 = t126 * t218 - t127 * t217;
-    let t220 = t127 * t216;
-    let t221 = t220 - t66 * t218;
-    let t222 = t66 * t217 - t126 * t216;
-    let t223 = t82 * t85;
-    let t224 = t91 * t94;
-    let t225 = t223 - t213 + t224;
-    let t226 = p.c6x + t210 + t41 * t85 + t44 * t94;
-    let t227 = p.c6y + t211 + t77 * t85 + t90 * t94;
-    let t228 = p.c6z - t213 + t223 + t224;
-    let t229 = t6 * t8 * t228 + t6 * t9 * t227;
-    let t230 = t6 * t9 * t226;
-    let t231 = -t230 - t7 * t228;
-    let t232 = t6 * t8 * t226;
-    let t233 = t7 * t227 - t232;
-    let t234 = p.c6y * t6 * t9;
-    let t235 = p.c6z * t6 * t8;
-    let t236 = t189 + t190 + t234 + t235;
-    let t237 = p.o4x * t4 * t9;
-    let t238 = p.o4x * t5 * t7 * t8;
-    let t239 = p.o4z * t4 * t7 * t8;
-    let t240 = p.o4z * t5 * t9;
-    let t241 = p.o5x * t9;
-    let t242 = p.o6x * t6 * t9;
-    let t243 = p.c6x * t6 * t9;
-    let t244 = p.c6z * t7;
-    let t245 = t240 - t237 - t238 - t239 - t241 - t242 - t243 - t244;
-    let t246 = p.o4x * t4 * t8;
-    let t247 = p.o4x * t5 * t7 * t9;
-    let t248 = p.o4z * t4 * t7 * t9;
-    let t249 = p.o4z * t5 * t8;
-    let t250 = p.o5x * t8;
-    let t251 = p.o6x * t6 * t8;
-    let t252 = p.c6x * t6 * t8;
-    let t253 = p.c6y * t7;
-    let t254 = t247 - t246 + t248 + t249 - t250 - t251 - t252 + t253;
-    let t255 = t234 + t235;
-    let t256 = -t241 - t242 - t243 - t244;
-    let t257 = t253 - t250 - t251 - t252;
-    let t258 = p.c6z * t9 - p.c6y * t8;
-    let t259 = p.o6x * t8;
-    let t260 = p.c6x * t8;
-    let t261 = t259 + t260;
-    let t262 = -p.o6x * t9 - p.c6x * t9;
-    let t263 = p.i6xx * t66 + p.i6xy * t126 + p.i6xz * t127;
-    let t264 = p.i6yz * t127;
-    let t265 = p.i6xy * t66 + p.i6yy * t126 + t264;
-    let t266 = p.i6xz * t66 + p.i6yz * t126 + p.i6zz * t127;
-    let t267 = p.i6xx * t7 + p.i6xy * t6 * t8 - p.i6xz * t6 * t9;
-    let t268 = p.i6yz * t6 * t9;
-    let t269 = p.i6xy * t7 + p.i6yy * t6 * t8 - t268;
-    let t270 = p.i6yz * t6 * t8;
-    let t271 = p.i6xz * t7 + t270 - p.i6zz * t6 * t9;
-    let t272 = p.i6xy * t9 + p.i6xz * t8;
-    let t273 = p.i6yz * t8;
-    let t274 = p.i6yy * t9 + t273;
-    let t275 = p.i6yz * t9;
-    let t276 = t275 + p.i6zz * t8;
-    let t277 = p.c6y * t9 + p.c6z * t8;
-    let t278 = p.i6xy * t8;
-    let t279 = p.i6xz * t9;
-    let t280 = p.i6yy - p.i6zz + p.m6 * (p.c6z * p.c6z - p.c6y * p.c6y);
-    let t281 = p.i6yz - p.m6 * p.c6y * p.c6z;
-    let t282 = t278 - t279;
-    let t283 = t7 * t282;
-    let t284 = p.i6xx * t6;
-    let t285 = p.m2 * (p.c2x * t0 + p.c2z * t1) * (p.c2z * t0 - p.c2x * t1);
-    let t286 = t0 * (t133 - p.i2xx * t1);
-    let t287 = t1 * (-t134 - p.i2xx * t0);
-    let t288 = t1 * (p.i2zz * t0 - t134);
-    let t289 = t0 * (-t133 - p.i2zz * t1);
-    let t290 = t137 + t138;
-    let t291 = t135 * t290;
-    let t292 = p.c3x * t1 * t2;
-    let t293 = p.c3x * t0 * t3;
-    let t294 = p.c3z * t1 * t3;
-    let t295 = p.c3z * t0 * t2;
-    let t296 = t135 * t139;
-    let t297 = p.m3
-        * (2.0 * t291 + 2.0 * t136 * (t295 - t15 - t292 - t293 - t294) + 2.0 * t296);
-    let t298 = t11 - t10;
-    let t299 = (p.i3xx * t14 + p.i3xz * t12) * t298;
-    let t300 = t14 * (t142 + p.i3xx * t298);
-    let t301 = t14 * (t142 + p.i3zz * t12);
-    let t302 = t12 * (p.i3xz * t298 + p.i3zz * t14);
-    let t303 = t149 + t150 + t151 - t152;
-    let t304 = t147 * t303;
-    let t305 = t33 * t145;
-    let t306 = t32 * t33;
-    let t307 = t36 - t15 - t34 - t35 - t37;
-    let t308 = t19 - t18 + t20 + t21;
-    let t309 = t38 * t308;
-    let t310 = t29 - t13 - t28 - t30 - t31;
-    let t311 = t146 * t308;
-    let t312 = t147 * t153;
-    let t313 = p.m4
-        * (2.0 * t304
-            + 2.0 * t148
-                * (t305 + t22 * (t306 + t22 * t307 + t309 + t33 * t310) - t311
-                    - t33 * (t143 + t144 + t27 * t307 + t22 * t310)) + 2.0 * t312);
-    let t314 = (p.i4xx * t33 + p.i4xz * t22) * t308;
-    let t315 = t33 * (t170 + p.i4xx * t308);
-    let t316 = t33 * (t170 + p.i4zz * t22);
-    let t317 = t22 * (p.i4xz * t308 + p.i4zz * t33);
-    let t318 = t52 - t53 - t54 - t55;
-    let t319 = t173 * t318;
-    let t320 = t22 * t61;
-    let t321 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
-    let t322 = t33 * t72;
-    let t323 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
-    let t324 = t320 + t27 * t321 + t322 + t22 * t323;
-    let t325 = t33 * t171;
-    let t326 = t61 * t67;
-    let t327 = t72 * t318;
-    let t328 = t326 + t56 * t321 + t327 + t67 * t323;
-    let t329 = t319 + t67 * t324 - t325 - t22 * t328;
-    let t330 = t33 * t172;
-    let t331 = t61 * t66;
-    let t332 = t48 - t47 + t49 + t50;
-    let t333 = t72 * t332;
-    let t334 = t331 + t51 * t321 + t333 + t66 * t323;
-    let t335 = t173 * t332;
-    let t336 = t330 + t22 * t334 - t335 - t66 * t324;
-    let t337 = t171 * t332;
-    let t338 = t172 * t318;
-    let t339 = t337 + t66 * t328 - t338 - t67 * t334;
-    let t340 = p.m5 * (2.0 * t176 * t329 + 2.0 * t177 * t336 + 2.0 * t178 * t339);
-    let t341 = t204 * t332;
-    let t342 = t66 * (p.i5xx * t332 + p.i5xy * t318 + p.i5xz * t33);
-    let t343 = t205 * t318;
-    let t344 = t67 * (p.i5xy * t332 + p.i5yy * t318 + p.i5yz * t33);
-    let t345 = t33 * (p.i5xz * t66 + p.i5yz * t67 + p.i5zz * t22);
-    let t346 = p.i5xz * t332;
-    let t347 = p.i5yz * t318;
-    let t348 = p.i5zz * t33;
-    let t349 = t22 * (t346 + t347 + t348);
-    let t350 = t95 - t96 - t97 - t98 - t99 - t100 - t101 + t102;
-    let t351 = t218 * t350;
-    let t352 = t117 * t127;
-    let t353 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130
-        + t131;
-    let t354 = t107 - t104 - t105 - t106 - t108 + t109 + t110 + t111;
-    let t355 = t132 * t354;
-    let t356 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115
-        + t116;
-    let t357 = t352 + t112 * t353 + t355 + t127 * t356;
-    let t358 = t217 * t354;
-    let t359 = t117 * t126;
-    let t360 = t132 * t350;
-    let t361 = t359 + t103 * t353 + t360 + t126 * t356;
-    let t362 = t351 + t126 * t357 - t358 - t127 * t361;
-    let t363 = t216 * t354;
-    let t364 = t66 * t117;
-    let t365 = t132 * t332;
-    let t366 = t364 + t51 * t353 + t365 + t66 * t356;
-    let t367 = t218 * t332;
-    let t368 = t363 + t127 * t366 - t367 - t66 * t357;
-    let t369 = t217 * t332;
-    let t370 = t216 * t350;
-    let t371 = t369 + t66 * t361 - t370 - t126 * t366;
-    let t372 = p.m6 * (2.0 * t219 * t362 + 2.0 * t221 * t368 + 2.0 * t222 * t371);
-    let t373 = t263 * t332;
-    let t374 = p.i6xx * t332;
-    let t375 = p.i6xy * t350;
-    let t376 = p.i6xz * t354;
-    let t377 = t66 * (t374 + t375 + t376);
-    let t378 = t265 * t350;
-    let t379 = t126 * (p.i6xy * t332 + p.i6yy * t350 + p.i6yz * t354);
-    let t380 = t266 * t354;
-    let t381 = t127 * (p.i6xz * t332 + p.i6yz * t350 + p.i6zz * t354);
-    let t382 = p.m3
-        * (2.0 * t291 + 2.0 * t296 + 2.0 * t136 * (t295 - t292 - t293 - t294));
-    let t383 = t36 - t34 - t35 - t37;
-    let t384 = t29 - t28 - t30 - t31;
-    let t385 = p.m4
-        * (2.0 * t304 + 2.0 * t312
-            + 2.0 * t148
-                * (t305 - t311 + t22 * (t306 + t309 + t22 * t383 + t33 * t384)
-                    - t33 * (t143 + t144 + t27 * t383 + t22 * t384)));
-    let t386 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
-    let t387 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
-    let t388 = t320 + t322 + t27 * t386 + t22 * t387;
-    let t389 = t326 + t327 + t56 * t386 + t67 * t387;
-    let t390 = t319 - t325 + t67 * t388 - t22 * t389;
-    let t391 = t331 + t333 + t51 * t386 + t66 * t387;
-    let t392 = t330 - t335 + t22 * t391 - t66 * t388;
-    let t393 = t337 - t338 + t66 * t389 - t67 * t391;
-    let t394 = p.m5 * (2.0 * t176 * t390 + 2.0 * t177 * t392 + 2.0 * t178 * t393);
-    let t395 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130 + t131;
-    let t396 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115 + t116;
-    let t397 = t352 + t355 + t112 * t395 + t127 * t396;
-    let t398 = t359 + t360 + t103 * t395 + t126 * t396;
-    let t399 = t351 - t358 + t126 * t397 - t127 * t398;
-    let t400 = t364 + t365 + t51 * t395 + t66 * t396;
-    let t401 = t363 - t367 + t127 * t400 - t66 * t397;
-    let t402 = t369 - t370 + t66 * t398 - t126 * t400;
-    let t403 = p.m6 * (2.0 * t219 * t399 + 2.0 * t221 * t401 + 2.0 * t222 * t402);
-    let t404 = p.m4
-        * (2.0 * t304 + 2.0 * t312
-            + 2.0 * t148 * (t305 - t311 + t22 * (t306 + t309) - t33 * (t143 + t144)));
-    let t405 = t71 - t68 - t69 - t70;
-    let t406 = t58 - t57 + t59 + t60;
-    let t407 = t320 + t322 + t27 * t405 + t22 * t406;
-    let t408 = t326 + t327 + t56 * t405 + t67 * t406;
-    let t409 = t319 - t325 + t67 * t407 - t22 * t408;
-    let t410 = t331 + t333 + t51 * t405 + t66 * t406;
-    let t411 = t330 - t335 + t22 * t410 - t66 * t407;
-    let t412 = t337 - t338 + t66 * t408 - t67 * t410;
-    let t413 = p.m5 * (2.0 * t176 * t409 + 2.0 * t177 * t411 + 2.0 * t178 * t412);
-    let t414 = t71 - t68 - t69 - t70 - t128 - t129 - t130 + t131;
-    let t415 = t58 - t57 + t59 + t60 - t113 + t114 + t115 + t116;
-    let t416 = t352 + t355 + t112 * t414 + t127 * t415;
-    let t417 = t359 + t360 + t103 * t414 + t126 * t415;
-    let t418 = t351 - t358 + t126 * t416 - t127 * t417;
-    let t419 = t364 + t365 + t51 * t414 + t66 * t415;
-    let t420 = t363 - t367 + t127 * t419 - t66 * t416;
-    let t421 = t369 - t370 + t66 * t417 - t126 * t419;
-    let t422 = p.m6 * (2.0 * t219 * t418 + 2.0 * t221 * t420 + 2.0 * t222 * t421);
-    let t423 = t62 + t63 + t64 - t65;
-    let t424 = t61 * t332 + t72 * t423;
-    let t425 = t173 * t423 - t22 * t424;
-    let t426 = t175 - t174;
-    let t427 = t66 * t424 - t172 * t423;
-    let t428 = p.m5 * (2.0 * t176 * t425 + 2.0 * t177 * t426 + 2.0 * t178 * t427);
-    let t429 = t67 * t204;
-    let t430 = t66 * (p.i5xx * t67 + p.i5xy * t423);
-    let t431 = t205 * t423;
-    let t432 = t67 * (t203 + p.i5yy * t423);
-    let t433 = p.i5xz * t67;
-    let t434 = p.i5yz * t423;
-    let t435 = t22 * (t433 + t434);
-    let t436 = t0 * t2 * t5 * t6 * t8 + t0 * t3 * t4 * t6 * t8 + t1 * t2 * t4 * t6 * t8
-        - t1 * t3 * t5 * t6 * t8;
-    let t437 = p.o6x * t0 * t3 * t5 * t7 - p.o6x * t0 * t2 * t4 * t7
-        + p.o6x * t1 * t2 * t5 * t7 + p.o6x * t1 * t3 * t4 * t7;
-    let t438 = p.o6x * t7 * t7 * t9;
-    let t439 = p.o6x * t6 * t6 * t9;
-    let t440 = t1 * t3 * t5 * t6 * t9 - t0 * t2 * t5 * t6 * t9 - t0 * t3 * t4 * t6 * t9
-        - t1 * t2 * t4 * t6 * t9;
-    let t441 = p.o6x * t0 * t2 * t5 * t7 + p.o6x * t0 * t3 * t4 * t7
-        + p.o6x * t1 * t2 * t4 * t7 - p.o6x * t1 * t3 * t5 * t7;
-    let t442 = t117
-        * (t0 * t2 * t4 * t6 * t9 - t0 * t3 * t5 * t6 * t9 - t1 * t2 * t5 * t6 * t9
-            - t1 * t3 * t4 * t6 * t9) + t112 * t437 + t438 - t439 + t132 * t440
-        + t127 * t441;
-    let t443 = p.o6x * t7 * t7 * t8;
-    let t444 = p.o6x * t6 * t6 * t8;
-    let t445 = t117
-        * (t0 * t3 * t5 * t6 * t8 - t0 * t2 * t4 * t6 * t8 + t1 * t2 * t5 * t6 * t8
-            + t1 * t3 * t4 * t6 * t8) + t103 * t437 - t443 + t444 + t132 * t436
-        + t126 * t441;
-    let t446 = t218 * t436 + t126 * t442 - t217 * t440 - t127 * t445;
-    let t447 = p.o6x * t6 * t7;
-    let t448 = t56 * t117 + t51 * t437 + 2.0 * t447 + t67 * t132 + t66 * t441;
-    let t449 = t216 * t440 + t127 * t448 - t67 * t218 - t66 * t442;
-    let t450 = t67 * t217 + t66 * t445 - t216 * t436 - t126 * t448;
-    let t451 = p.m6 * (2.0 * t219 * t446 + 2.0 * t221 * t449 + 2.0 * t222 * t450);
-    let t452 = t67 * t263;
-    let t453 = p.i6xx * t67;
-    let t454 = p.i6xy * t436;
-    let t455 = p.i6xz * t440;
-    let t456 = t66 * (t453 + t454 + t455);
-    let t457 = t265 * t436;
-    let t458 = t126 * (p.i6xy * t67 + p.i6yy * t436 + p.i6yz * t440);
-    let t459 = t266 * t440;
-    let t460 = t127 * (p.i6xz * t67 + p.i6yz * t436 + p.i6zz * t440);
-    let t461 = t121 - t118 - t119 - t120 - t122 + t123 + t124 + t125;
-    let t462 = t117 * t350 - t211 + t132 * t461;
-    let t463 = t127 * t218 + t126 * t462 - t217 * t461 - t127 * t215;
-    let t464 = t216 * t461 - t66 * t462;
-    let t465 = t66 * t215 - t220;
-    let t466 = p.m6 * (2.0 * t219 * t463 + 2.0 * t221 * t464 + 2.0 * t222 * t465);
-    let t467 = p.i6xy * t127;
-    let t468 = p.i6xz * t461;
-    let t469 = t66 * (t467 + t468);
-    let t470 = t127 * t265;
-    let t471 = t126 * (p.i6yy * t127 + p.i6yz * t461);
-    let t472 = t266 * t461;
-    let t473 = t127 * (t264 + p.i6zz * t461);
-    let t474 = p.i3xy * t298;
-    let t475 = p.i3yz * t14;
-    let t476 = t140 * t290;
-    let t477 = t135 * t141;
-    let t478 = p.i4xy * t308;
-    let t479 = p.i4yz * t33;
-    let t480 = t164 * t303;
-    let t481 = t147 * t165;
-    let t482 = t207 * t332;
-    let t483 = t209 * t318;
-    let t484 = t33 * (p.i5xz * t7 + p.i5yz * t6);
-    let t485 = t267 * t332;
-    let t486 = t269 * t350;
-    let t487 = t271 * t354;
-    let t488 = p.m3 * (t476 + t477 + p.o3x * t2 * t135 + p.o3x * t3 * t139);
-    let t489 = t154 - t155;
-    let t490 = t159 + t160;
-    let t491 = p.m4 * (t480 + t481 + t147 * t489 + t153 * t490);
-    let t492 = t179 - t180;
-    let t493 = t184 - t183;
-    let t494 = p.m5
-        * (t192 * t390 + t176 * t492 + t196 * t392 + t177 * t493 + t198 * t393
-            + t178 * t490);
-    let t495 = t85 * t91;
-    let t496 = t94 * (t81 - t78 - t79 - t80);
-    let t497 = t43 - t16 - t17 - t42 - t83 + t84;
-    let t498 = t495 + t82 * t94 + t496 + t91 * t497;
-    let t499 = t85 * t90;
-    let t500 = t73 - t74 - t75 - t76;
-    let t501 = t94 * t500;
-    let t502 = t499 + t77 * t94 + t501 + t90 * t497;
-    let t503 = t6 * t8 * t498 + t6 * t9 * t502;
-    let t504 = t44 * t85;
-    let t505 = t94 * (t40 - t39);
-    let t506 = t504 + t41 * t94 + t505 + t44 * t497;
-    let t507 = -t6 * t9 * t506 - t7 * t498;
-    let t508 = t7 * t502 - t6 * t8 * t506;
-    let t509 = p.m6
-        * (t229 * t399 + t219 * t503 + t231 * t401 + t221 * t507 + t233 * t402
-            + t222 * t508);
-    let t510 = p.m4 * (t480 + t481 + t147 * t158 + t153 * t163);
-    let t511 = t179 - t180 + t181 - t182;
-    let t512 = t184 - t183 - t185 + t186;
-    let t513 = p.m5
-        * (t192 * t409 + t176 * t511 + t196 * t411 + t177 * t512 + t198 * t412
-            + t163 * t178);
-    let t514 = -t45 - t46 - t92 - t93;
-    let t515 = t43 - t42 - t83 + t84;
-    let t516 = t495 + t496 + t82 * t514 + t91 * t515;
-    let t517 = t499 + t501 + t77 * t514 + t90 * t515;
-    let t518 = t6 * t8 * t516 + t6 * t9 * t517;
-    let t519 = t504 + t505 + t41 * t514 + t44 * t515;
-    let t520 = -t6 * t9 * t519 - t7 * t516;
-    let t521 = t7 * t517 - t6 * t8 * t519;
-    let t522 = p.m6
-        * (t229 * t418 + t219 * t518 + t231 * t420 + t221 * t520 + t233 * t421
-            + t222 * t521);
-    let t523 = -t187 - t188 - t189 - t190 - t191;
-    let t524 = p.c5x * t7 * t178;
-    let t525 = p.m5
-        * (t192 * t425 + t176 * t196 + t196 * t426 + t177 * t523 + t198 * t427 + t524);
-    let t526 = t67 * t207;
-    let t527 = p.i5xx * t6 - t208;
-    let t528 = t66 * t527;
-    let t529 = t209 * t423;
-    let t530 = t206 - p.i5yy * t7;
-    let t531 = t67 * t530;
-    let t532 = p.i5xz * t6;
-    let t533 = p.i5yz * t7;
-    let t534 = t22 * (t532 - t533);
-    let t535 = p.o6x * t3 * t5 * t7 - p.o6x * t2 * t4 * t7;
-    let t536 = p.o6x * t2 * t5 * t7 + p.o6x * t3 * t4 * t7;
-    let t537 = t438 - t439 + t85 * (t2 * t4 * t6 * t9 - t3 * t5 * t6 * t9) + t82 * t535
-        + t94 * (-t2 * t5 * t6 * t9 - t3 * t4 * t6 * t9) + t91 * t536;
-    let t538 = t444 - t443 + t85 * (t3 * t5 * t6 * t8 - t2 * t4 * t6 * t8) + t77 * t535
-        + t94 * (t2 * t5 * t6 * t8 + t3 * t4 * t6 * t8) + t90 * t536;
-    let t539 = t6 * t8 * t537 - t7 * t8 * t228 - t7 * t9 * t227 + t6 * t9 * t538;
-    let t540 = 2.0 * t447 + (t3 * t5 * t7 - t2 * t4 * t7) * t85 + t41 * t535
-        + (t3 * t4 * t7 + t2 * t5 * t7) * t94 + t44 * t536;
-    let t541 = t7 * t9 * t226 - t6 * t9 * t540 - t6 * t228 - t7 * t537;
-    let t542 = t6 * t227 + t7 * t538 + t7 * t8 * t226 - t6 * t8 * t540;
-    let t543 = p.m6
-        * (t229 * t446 + t219 * t539 + t231 * t449 + t221 * t541 + t233 * t450
-            + t222 * t542);
-    let t544 = t67 * t267;
-    let t545 = p.i6xy * t7 * t8;
-    let t546 = p.i6xz * t7 * t9;
-    let t547 = t284 - t545 + t546;
-    let t548 = t66 * t547;
-    let t549 = t269 * t436;
-    let t550 = p.i6xy * t6 - p.i6yy * t7 * t8 + p.i6yz * t7 * t9;
-    let t551 = t126 * t550;
-    let t552 = t271 * t440;
-    let t553 = p.i6xz * t6 - p.i6yz * t7 * t8 + p.i6zz * t7 * t9;
-    let t554 = t127 * t553;
-    let t555 = t85 * t500 - t211 + t94 * (t89 - t86 - t87 - t88);
-    let t556 = t6 * t8 * t555 - t6 * t9 * t228 + t6 * t8 * t227 + t6 * t9 * t225;
-    let t557 = -t232 - t7 * t555;
-    let t558 = t230 + t7 * t225;
-    let t559 = p.m6
-        * (t229 * t463 + t219 * t556 + t231 * t464 + t221 * t557 + t233 * t465
-            + t222 * t558);
-    let t560 = p.i6xy * t6 * t9;
-    let t561 = p.i6xz * t6 * t8;
-    let t562 = -t560 - t561;
-    let t563 = t66 * t562;
-    let t564 = t127 * t269;
-    let t565 = -t270 - p.i6yy * t6 * t9;
-    let t566 = t126 * t565;
-    let t567 = t271 * t461;
-    let t568 = -t268 - p.i6zz * t6 * t8;
-    let t569 = t127 * t568;
-    let t570 = p.m3 * (p.c3z * t290 - p.c3x * t135);
-    let t571 = t168 * t303;
-    let t572 = t147 * t169;
-    let t573 = p.m4 * (t571 + t572);
-    let t574 = p.m5 * (t199 * t329 + t200 * t336 + t201 * t339);
-    let t575 = p.m6 * (t236 * t362 + t245 * t368 + t254 * t371);
-    let t576 = p.m4 * (t571 + t572 + t147 * t166 + t153 * t167);
-    let t577 = t181 - t182;
-    let t578 = t186 - t185;
-    let t579 = p.m5
-        * (t199 * t409 + t176 * t577 + t200 * t411 + t177 * t578 + t201 * t412
-            + t167 * t178);
-    let t580 = p.o4x * t5 * t9 - p.o4x * t4 * t7 * t8 + p.o4z * t4 * t9
-        + p.o4z * t5 * t7 * t8;
-    let t581 = p.o4x * t4 * t7 * t9 + p.o4x * t5 * t8 + p.o4z * t4 * t8
-        - p.o4z * t5 * t7 * t9;
-    let t582 = p.m6
-        * (t236 * t418 + t219 * t577 + t245 * t420 + t221 * t580 + t254 * t421
-            + t222 * t581);
-    let t583 = -t189 - t190 - t191;
-    let t584 = p.m5
-        * (t524 + t199 * t425 + t176 * t200 + t200 * t426 + t177 * t583 + t201 * t427);
-    let t585 = p.c6y * t7 * t9;
-    let t586 = p.c6z * t7 * t8;
-    let t587 = -t193 - t194 - t585 - t586;
-    let t588 = p.o6x * t7 * t9;
-    let t589 = p.c6x * t7 * t9;
-    let t590 = p.c6z * t6;
-    let t591 = t588 - p.o4x * t5 * t6 * t8 - p.o4z * t4 * t6 * t8 + t589 - t590;
-    let t592 = p.o6x * t7 * t8;
-    let t593 = p.c6x * t7 * t8;
-    let t594 = p.c6y * t6;
-    let t595 = p.o4x * t5 * t6 * t9 + p.o4z * t4 * t6 * t9 + t592 + t593 + t594;
-    let t596 = p.m6
-        * (t236 * t446 + t219 * t587 + t245 * t449 + t221 * t591 + t254 * t450
-            + t222 * t595);
-    let t597 = p.c6y * t6 * t8 - p.c6z * t6 * t9;
-    let t598 = t219 * t597;
-    let t599 = t247 - t246 + t248 + t249 - t250 - t251 - t252;
-    let t600 = t237 + t238 + t239 - t240 + t241 + t242 + t243;
-    let t601 = p.m6
-        * (t236 * t463 + t598 + t245 * t464 + t221 * t599 + t254 * t465 + t222 * t600);
-    let t602 = p.m4 * (p.c4z * t303 - p.c4x * t147);
-    let t603 = p.m5 * (p.c5z * t6 * t329 - p.c5z * t7 * t336 + t202 * t339);
-    let t604 = p.m6 * (t255 * t362 + t256 * t368 + t257 * t371);
-    let t605 = p.m5 * (p.c5z * t6 * t390 - p.c5z * t7 * t392 + t202 * t393);
-    let t606 = p.m6 * (t255 * t399 + t256 * t401 + t257 * t402);
-    let t607 = p.m5
-        * (t524 - p.c5z * t7 * t176 + p.c5z * t6 * t425 - p.c5z * t6 * t177
-            - p.c5z * t7 * t426 + t202 * t427);
-    let t608 = -t585 - t586;
-    let t609 = t588 + t589 - t590;
-    let t610 = t592 + t593 + t594;
-    let t611 = p.m6
-        * (t255 * t446 + t219 * t608 + t256 * t449 + t221 * t609 + t257 * t450
-            + t222 * t610);
-    let t612 = -t250 - t251 - t252;
-    let t613 = t241 + t242 + t243;
-    let t614 = p.m6
-        * (t598 + t255 * t463 + t256 * t464 + t221 * t612 + t257 * t465 + t222 * t613);
-    let t615 = p.m5 * p.c5x * t336;
-    let t616 = p.m6 * (t258 * t362 + t261 * t368 + t262 * t371);
-    let t617 = t272 * t332;
-    let t618 = t274 * t350;
-    let t619 = t276 * t354;
-    let t620 = p.m5 * p.c5x * t392;
-    let t621 = p.m6 * (t258 * t399 + t261 * t401 + t262 * t402);
-    let t622 = p.m5 * p.c5x * t411;
-    let t623 = p.m6 * (t258 * t418 + t261 * t420 + t262 * t421);
-    let t624 = -t259 - t260;
-    let t625 = p.m6
-        * (t258 * t463 + t219 * t277 + t261 * t464 + t221 * t262 + t262 * t465
-            + t222 * t624);
-    let t626 = t66 * t282;
-    let t627 = t127 * t274;
-    let t628 = p.i6yy * t8 - t275;
-    let t629 = t126 * t628;
-    let t630 = t276 * t461;
-    let t631 = t273 - p.i6zz * t9;
-    let t632 = t127 * t631;
-    let t633 = p.m6 * (p.c6y * t371 - p.c6z * t368);
-    let t634 = p.m6 * (p.c6y * t402 - p.c6z * t401);
-    let t635 = p.m6 * (p.c6y * t421 - p.c6z * t420);
-    let t636 = p.m6 * (p.c6y * t450 - p.c6z * t449);
-    let t637 = p.m3 * (2.0 * p.o3x * t2 * t140 + 2.0 * p.o3x * t3 * t141);
-    let t638 = p.m4 * (2.0 * t164 * t489 + 2.0 * t165 * t490);
-    let t639 = p.m5 * (2.0 * t192 * t492 + 2.0 * t196 * t493 + 2.0 * t198 * t490);
-    let t640 = p.m6 * (2.0 * t229 * t503 + 2.0 * t231 * t507 + 2.0 * t233 * t508);
-    let t641 = p.m4 * (2.0 * t158 * t164 + 2.0 * t163 * t165);
-    let t642 = p.m5 * (2.0 * t192 * t511 + 2.0 * t196 * t512 + 2.0 * t163 * t198);
-    let t643 = p.m6 * (2.0 * t229 * t518 + 2.0 * t231 * t520 + 2.0 * t233 * t521);
-    let t644 = p.c5x * t7 * t198;
-    let t645 = p.m5 * (2.0 * t192 * t196 + 2.0 * t196 * t523 + 2.0 * t644);
-    let t646 = t6 * t207;
-    let t647 = t7 * t527;
-    let t648 = t7 * t209;
-    let t649 = t6 * t530;
-    let t650 = p.m6 * (2.0 * t229 * t539 + 2.0 * t231 * t541 + 2.0 * t233 * t542);
-    let t651 = t6 * t267;
-    let t652 = t7 * t547;
-    let t653 = t7 * t8 * t269;
-    let t654 = t6 * t8 * t550;
-    let t655 = t7 * t9 * t271;
-    let t656 = t6 * t9 * t553;
-    let t657 = p.m6 * (2.0 * t229 * t556 + 2.0 * t231 * t557 + 2.0 * t233 * t558);
-    let t658 = t7 * t562;
-    let t659 = t6 * t9 * t269;
-    let t660 = t6 * t8 * t565;
-    let t661 = t6 * t8 * t271;
-    let t662 = t6 * t9 * t568;
-    let t663 = p.m4 * (t158 * t168 + t164 * t166 + t163 * t169 + t165 * t167);
-    let t664 = p.m5
-        * (t199 * t511 + t192 * t577 + t200 * t512 + t196 * t578 + t163 * t201
-            + t167 * t198);
-    let t665 = p.m6
-        * (t236 * t518 + t229 * t577 + t245 * t520 + t231 * t580 + t254 * t521
-            + t233 * t581);
-    let t666 = p.c5x * t7 * t201;
-    let t667 = p.m5
-        * (t644 + t196 * t199 + t192 * t200 + t200 * t523 + t196 * t583 + t666);
-    let t668 = p.m6
-        * (t236 * t539 + t229 * t587 + t245 * t541 + t231 * t591 + t254 * t542
-            + t233 * t595);
-    let t669 = t229 * t597;
-    let t670 = p.m6
-        * (t236 * t556 + t669 + t245 * t557 + t231 * t599 + t254 * t558 + t233 * t600);
-    let t671 = p.m4 * (p.c4z * t489 - p.c4x * t490);
-    let t672 = p.m5 * (p.c5z * t6 * t492 - p.c5z * t7 * t493 + t202 * t490);
-    let t673 = p.m6 * (t255 * t503 + t256 * t507 + t257 * t508);
-    let t674 = p.c5x * t7 * t202;
-    let t675 = p.m5 * (t644 - p.c5z * t7 * t192 - p.c5z * t7 * t523 + t674);
-    let t676 = p.m6
-        * (t255 * t539 + t229 * t608 + t256 * t541 + t231 * t609 + t257 * t542
-            + t233 * t610);
-    let t677 = p.m6
-        * (t669 + t255 * t556 + t256 * t557 + t231 * t612 + t257 * t558 + t233 * t613);
-    let t678 = p.m5 * p.c5x * t493;
-    let t679 = p.m6 * (t258 * t503 + t261 * t507 + t262 * t508);
-    let t680 = p.m5 * p.c5x * t512;
-    let t681 = p.m6 * (t258 * t518 + t261 * t520 + t262 * t521);
-    let t682 = t6 * t272;
-    let t683 = t7 * t8 * t274;
-    let t684 = t7 * t9 * t276;
-    let t685 = p.m6
-        * (t258 * t556 + t229 * t277 + t261 * t557 + t231 * t262 + t262 * t558
-            + t233 * t624);
-    let t686 = t6 * t9 * t274;
-    let t687 = t6 * t8 * t628;
-    let t688 = t6 * t8 * t276;
-    let t689 = t6 * t9 * t631;
-    let t690 = p.m6 * (p.c6y * t508 - p.c6z * t507);
-    let t691 = p.m6 * (p.c6y * t521 - p.c6z * t520);
-    let t692 = p.m6 * (p.c6y * t542 - p.c6z * t541);
-    let t693 = p.m4 * (2.0 * t166 * t168 + 2.0 * t167 * t169);
-    let t694 = p.m5 * (2.0 * t199 * t577 + 2.0 * t200 * t578 + 2.0 * t167 * t201);
-    let t695 = p.m6 * (2.0 * t236 * t577 + 2.0 * t245 * t580 + 2.0 * t254 * t581);
-    let t696 = p.m5 * (2.0 * t666 + 2.0 * t199 * t200 + 2.0 * t200 * t583);
-    let t697 = p.m6 * (2.0 * t236 * t587 + 2.0 * t245 * t591 + 2.0 * t254 * t595);
-    let t698 = t236 * t597;
-    let t699 = p.m6 * (2.0 * t698 + 2.0 * t245 * t599 + 2.0 * t254 * t600);
-    let t700 = p.m5 * (t666 + t674 - p.c5z * t7 * t199 - p.c5z * t7 * t583);
-    let t701 = p.m6
-        * (t255 * t587 + t236 * t608 + t256 * t591 + t245 * t609 + t257 * t595
-            + t254 * t610);
-    let t702 = t255 * t597;
-    let t703 = p.m6
-        * (t698 + t702 + t256 * t599 + t245 * t612 + t257 * t600 + t254 * t613);
-    let t704 = p.m5 * p.c5x * t578;
-    let t705 = p.m6 * (t258 * t577 + t261 * t580 + t262 * t581);
-    let t706 = t258 * t597;
-    let t707 = p.m6
-        * (t706 + t236 * t277 + t261 * t599 + t245 * t262 + t262 * t600 + t254 * t624);
-    let t708 = p.m6 * (p.c6y * t581 - p.c6z * t580);
-    let t709 = p.m6 * (p.c6y * t595 - p.c6z * t591);
-    let t710 = p.m5 * p.c5x * t7 * t202;
-    let t711 = p.m6 * (2.0 * t255 * t608 + 2.0 * t256 * t609 + 2.0 * t257 * t610);
-    let t712 = p.m6 * (2.0 * t702 + 2.0 * t256 * t612 + 2.0 * t257 * t613);
-    let t713 = p.m6
-        * (t706 + t255 * t277 + t261 * t612 + t256 * t262 + t262 * t613 + t257 * t624);
-    let t714 = p.o6x * p.m6 * p.c6y * t7 * t8;
-    let t715 = p.o6x * p.m6 * p.c6z * t7 * t9;
-    let t716 = p.m6 * p.c6x * p.c6y * t7 * t8;
-    let t717 = p.m6 * p.c6x * p.c6z * t7 * t9;
-    let t718 = p.m6 * p.c6y * p.c6y * t6;
-    let t719 = p.m6 * p.c6z * p.c6z * t6;
-    let t720 = t8 * (t9 * t280 + 2.0 * t8 * t281);
-    let t721 = t9 * (t8 * t280 - 2.0 * t9 * t281);
-    let t722 = t285 - 0.5 * t286 - 0.5 * t287 - 0.5 * t288 + 0.5 * t289 + 0.5 * t297
-        + 0.5 * t299 + 0.5 * t300 + 0.5 * t301 + 0.5 * t302 + 0.5 * t313 + 0.5 * t314
-        + 0.5 * t315 + 0.5 * t316 + 0.5 * t317 + 0.5 * t340 + 0.5 * t341 + 0.5 * t342
-        + 0.5 * t343 + 0.5 * t344 + 0.5 * t345 + 0.5 * t349 + 0.5 * t372 + 0.5 * t373
-        + 0.5 * t377 + 0.5 * t378 + 0.5 * t379 + 0.5 * t380 + 0.5 * t381;
-    let t723 = 0.5 * t299 + 0.5 * t300 + 0.5 * t301 + 0.5 * t302 + 0.5 * t314
-        + 0.5 * t315 + 0.5 * t316 + 0.5 * t317 + 0.5 * t341 + 0.5 * t342 + 0.5 * t343
-        + 0.5 * t344 + 0.5 * t345 + 0.5 * t349 + 0.5 * t373 + 0.5 * t377 + 0.5 * t378
-        + 0.5 * t379 + 0.5 * t380 + 0.5 * t381 + 0.5 * t382 + 0.5 * t385 + 0.5 * t394
-        + 0.5 * t403;
-    let t724 = 0.5 * t314 + 0.5 * t315 + 0.5 * t316 + 0.5 * t317 + 0.5 * t341
-        + 0.5 * t342 + 0.5 * t343 + 0.5 * t344 + 0.5 * t345 + 0.5 * t349 + 0.5 * t373
-        + 0.5 * t377 + 0.5 * t378 + 0.5 * t379 + 0.5 * t380 + 0.5 * t381 + 0.5 * t404
-        + 0.5 * t413 + 0.5 * t422;
-    let t725 = 0.5 * t428 + 0.5 * t429 + 0.5 * t430 + 0.5 * t431 + 0.5 * t432
-        + 0.5 * t435 + 0.5 * t451 + 0.5 * t452 + 0.5 * t456 + 0.5 * t457 + 0.5 * t458
-        + 0.5 * t459 + 0.5 * t460;
-    let t726 = 0.5 * t466 + 0.5 * t469 + 0.5 * t470 + 0.5 * t471 + 0.5 * t472
-        + 0.5 * t473;
-    let t727 = t474 + t475 + t478 + t479 + t482 + t483 + t484 + t485 + t486 + t487
-        + 0.5 * t488 + 0.5 * t491 + 0.5 * t494 + 0.5 * t509 + 0.5 * t570 + 0.5 * t573
-        + 0.5 * t574 + 0.5 * t575;
-    let t728 = t478 + t479 + t482 + t483 + t484 + t485 + t486 + t487 + 0.5 * t510
-        + 0.5 * t513 + 0.5 * t522 + 0.5 * t602 + 0.5 * t603 + 0.5 * t604;
-    let t729 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 + 0.5 * t525 + 0.5 * t526
-        + 0.5 * t528 + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t543 + 0.5 * t544
-        + 0.5 * t548 + 0.5 * t549 + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 + 0.5 * t615
-        + 0.5 * t616 + 0.5 * t617 + 0.5 * t618 + 0.5 * t619;
-    let t730 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 + 0.5 * t559 + 0.5 * t563
-        + 0.5 * t564 + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t633;
-    let t731 = t478 + t479 + t482 + t483 + t484 + t485 + t486 + t487 + 0.5 * t576
-        + 0.5 * t579 + 0.5 * t582 + 0.5 * t602 + 0.5 * t605 + 0.5 * t606;
-    let t732 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 + 0.5 * t526 + 0.5 * t528
-        + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t544 + 0.5 * t548 + 0.5 * t549
-        + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 + 0.5 * t584 + 0.5 * t596 + 0.5 * t617
-        + 0.5 * t618 + 0.5 * t619 + 0.5 * t620 + 0.5 * t621;
-    let t733 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 + 0.5 * t563 + 0.5 * t564
-        + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t601 + 0.5 * t634;
-    let t734 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 + 0.5 * t526 + 0.5 * t528
-        + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t544 + 0.5 * t548 + 0.5 * t549
-        + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 + 0.5 * t607 + 0.5 * t611 + 0.5 * t617
-        + 0.5 * t618 + 0.5 * t619 + 0.5 * t622 + 0.5 * t623;
-    let t735 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 + 0.5 * t563 + 0.5 * t564
-        + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t614 + 0.5 * t635;
-    let t736 = 0.5 * t453 + 0.5 * t454 + 0.5 * t455 + 0.5 * t625 + 0.5 * t626
-        + 0.5 * t627 + 0.5 * t629 + 0.5 * t630 + 0.5 * t632 + 0.5 * t636;
-    let t737 = 0.5 * t488 + 0.5 * t491 + 0.5 * t494 + 0.5 * t509 - 0.5 * t570
-        - 0.5 * t573 - 0.5 * t574 - 0.5 * t575;
-    let t738 = 0.5 * t510 + 0.5 * t513 + 0.5 * t522 - 0.5 * t602 - 0.5 * t603
-        - 0.5 * t604;
-    let t739 = 0.5 * t525 - 0.5 * t346 - 0.5 * t347 - 0.5 * t348 + 0.5 * t526
-        + 0.5 * t528 + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t543 + 0.5 * t544
-        + 0.5 * t548 + 0.5 * t549 + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 - 0.5 * t615
-        - 0.5 * t616 - 0.5 * t617 - 0.5 * t618 - 0.5 * t619;
-    let t740 = 0.5 * t559 - 0.5 * t374 - 0.5 * t375 - 0.5 * t376 + 0.5 * t563
-        + 0.5 * t564 + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 - 0.5 * t633;
-    let t741 = 0.5 * t637 + 0.5 * t638 + 0.5 * t639 + 0.5 * t640;
-    let t742 = 0.5 * t641 + 0.5 * t642 + 0.5 * t643;
-    let t743 = 0.5 * t645 + 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649
-        + 0.5 * t650 + 0.5 * t651 + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655
-        - 0.5 * t656;
-    let t744 = 0.5 * t657 + 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661
-        - 0.5 * t662;
-    let t745 = 0.5 * t663 + 0.5 * t664 + 0.5 * t665 + 0.5 * t671 + 0.5 * t672
-        + 0.5 * t673;
-    let t746 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
-        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t667
-        + 0.5 * t668 + 0.5 * t678 + 0.5 * t679;
-    let t747 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
-        + 0.5 * t670 + 0.5 * t690;
-    let t748 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
-        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t675
-        + 0.5 * t676 + 0.5 * t680 + 0.5 * t681;
-    let t749 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
-        + 0.5 * t677 + 0.5 * t691;
-    let t750 = 0.5 * t283 + 0.5 * t284 - 0.5 * t545 + 0.5 * t546 + 0.5 * t685
-        - 0.5 * t686 + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 + 0.5 * t692;
-    let t751 = 0.5 * t570 - 0.5 * t488 - 0.5 * t491 - 0.5 * t494 - 0.5 * t509
-        + 0.5 * t573 + 0.5 * t574 + 0.5 * t575;
-    let t752 = 0.5 * t576 + 0.5 * t579 + 0.5 * t582 - 0.5 * t602 - 0.5 * t605
-        - 0.5 * t606;
-    let t753 = 0.5 * t526 - 0.5 * t346 - 0.5 * t347 - 0.5 * t348 + 0.5 * t528
-        + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t544 + 0.5 * t548 + 0.5 * t549
-        + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 + 0.5 * t584 + 0.5 * t596 - 0.5 * t617
-        - 0.5 * t618 - 0.5 * t619 - 0.5 * t620 - 0.5 * t621;
-    let t754 = 0.5 * t563 - 0.5 * t374 - 0.5 * t375 - 0.5 * t376 + 0.5 * t564
-        + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t601 - 0.5 * t634;
-    let t755 = 0.5 * t663 + 0.5 * t664 + 0.5 * t665 - 0.5 * t671 - 0.5 * t672
-        - 0.5 * t673;
-    let t756 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
-        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t667
-        + 0.5 * t668 - 0.5 * t678 - 0.5 * t679;
-    let t757 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
-        + 0.5 * t670 - 0.5 * t690;
-    let t758 = 0.5 * t693 + 0.5 * t694 + 0.5 * t695;
-    let t759 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
-        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t696
-        + 0.5 * t697;
-    let t760 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
-        + 0.5 * t699;
-    let t761 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
-        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t700
-        + 0.5 * t701 + 0.5 * t704 + 0.5 * t705;
-    let t762 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
-        + 0.5 * t703 + 0.5 * t708;
-    let t763 = 0.5 * t283 + 0.5 * t284 - 0.5 * t545 + 0.5 * t546 - 0.5 * t686
-        + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 + 0.5 * t707 + 0.5 * t709;
-    let t764 = 0.5 * t602 - 0.5 * t510 - 0.5 * t513 - 0.5 * t522 + 0.5 * t603
-        + 0.5 * t604;
-    let t765 = 0.5 * t602 - 0.5 * t576 - 0.5 * t579 - 0.5 * t582 + 0.5 * t605
-        + 0.5 * t606;
-    let t766 = 0.5 * t526 - 0.5 * t346 - 0.5 * t347 - 0.5 * t348 + 0.5 * t528
-        + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t544 + 0.5 * t548 + 0.5 * t549
-        + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 + 0.5 * t607 + 0.5 * t611 - 0.5 * t617
-        - 0.5 * t618 - 0.5 * t619 - 0.5 * t622 - 0.5 * t623;
-    let t767 = 0.5 * t563 - 0.5 * t374 - 0.5 * t375 - 0.5 * t376 + 0.5 * t564
-        + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t614 - 0.5 * t635;
-    let t768 = 0.5 * t671 - 0.5 * t663 - 0.5 * t664 - 0.5 * t665 + 0.5 * t672
-        + 0.5 * t673;
-    let t769 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
-        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t675
-        + 0.5 * t676 - 0.5 * t680 - 0.5 * t681;
-    let t770 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
-        + 0.5 * t677 - 0.5 * t691;
-    let t771 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
-        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t700
-        + 0.5 * t701 - 0.5 * t704 - 0.5 * t705;
-    let t772 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
-        + 0.5 * t703 - 0.5 * t708;
-    let t773 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
-        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + t710
-        + 0.5 * t711;
-    let t774 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
-        + 0.5 * t712;
-    let t775 = 0.5 * t283 + 0.5 * t284 - 0.5 * t545 + 0.5 * t546 - 0.5 * t686
-        + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 + 0.5 * t713 + 0.5 * t714 - 0.5 * t715
-        + 0.5 * t716 - 0.5 * t717 + 0.5 * t718 + 0.5 * t719;
-    let t776 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 - 0.5 * t525 - 0.5 * t526
-        - 0.5 * t528 - 0.5 * t529 - 0.5 * t531 - 0.5 * t534 - 0.5 * t543 - 0.5 * t544
-        - 0.5 * t548 - 0.5 * t549 - 0.5 * t551 - 0.5 * t552 - 0.5 * t554 + 0.5 * t615
-        + 0.5 * t616 + 0.5 * t617 + 0.5 * t618 + 0.5 * t619;
-    let t777 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 - 0.5 * t526 - 0.5 * t528
-        - 0.5 * t529 - 0.5 * t531 - 0.5 * t534 - 0.5 * t544 - 0.5 * t548 - 0.5 * t549
-        - 0.5 * t551 - 0.5 * t552 - 0.5 * t554 - 0.5 * t584 - 0.5 * t596 + 0.5 * t617
-        + 0.5 * t618 + 0.5 * t619 + 0.5 * t620 + 0.5 * t621;
-    let t778 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 - 0.5 * t526 - 0.5 * t528
-        - 0.5 * t529 - 0.5 * t531 - 0.5 * t534 - 0.5 * t544 - 0.5 * t548 - 0.5 * t549
-        - 0.5 * t551 - 0.5 * t552 - 0.5 * t554 - 0.5 * t607 - 0.5 * t611 + 0.5 * t617
-        + 0.5 * t618 + 0.5 * t619 + 0.5 * t622 + 0.5 * t623;
-    let t779 = 0.5 * t625 - 0.5 * t453 - 0.5 * t454 - 0.5 * t455 + 0.5 * t626
-        + 0.5 * t627 + 0.5 * t629 + 0.5 * t630 + 0.5 * t632 - 0.5 * t636;
-    let t780 = 0.5 * t648 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649 - 0.5 * t651
-        - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656 - 0.5 * t667
-        - 0.5 * t668 + 0.5 * t678 + 0.5 * t679;
-    let t781 = 0.5 * t648 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649 - 0.5 * t651
-        - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656 - 0.5 * t675
-        - 0.5 * t676 + 0.5 * t680 + 0.5 * t681;
-    let t782 = 0.5 * t283 - 0.5 * t284 + 0.5 * t545 - 0.5 * t546 + 0.5 * t685
-        - 0.5 * t686 + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 - 0.5 * t692;
-    let t783 = 0.5 * t648 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649 - 0.5 * t651
-        - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656 - 0.5 * t700
-        - 0.5 * t701 + 0.5 * t704 + 0.5 * t705;
-    let t784 = 0.5 * t283 - 0.5 * t284 + 0.5 * t545 - 0.5 * t546 - 0.5 * t686
-        + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 + 0.5 * t707 - 0.5 * t709;
-    let t785 = 0.5 * t283 - 0.5 * t284 + 0.5 * t545 - 0.5 * t546 - 0.5 * t686
-        + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 + 0.5 * t713 - 0.5 * t714 + 0.5 * t715
-        - 0.5 * t716 + 0.5 * t717 - 0.5 * t718 - 0.5 * t719;
-    let t786 = 0.5 * t720 + 0.5 * t721;
-    let t787 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 - 0.5 * t559 - 0.5 * t563
-        - 0.5 * t564 - 0.5 * t566 - 0.5 * t567 - 0.5 * t569 + 0.5 * t633;
-    let t788 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 - 0.5 * t563 - 0.5 * t564
-        - 0.5 * t566 - 0.5 * t567 - 0.5 * t569 - 0.5 * t601 + 0.5 * t634;
-    let t789 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 - 0.5 * t563 - 0.5 * t564
-        - 0.5 * t566 - 0.5 * t567 - 0.5 * t569 - 0.5 * t614 + 0.5 * t635;
-    let t790 = 0.5 * t453 + 0.5 * t454 + 0.5 * t455 - 0.5 * t625 - 0.5 * t626
-        - 0.5 * t627 - 0.5 * t629 - 0.5 * t630 - 0.5 * t632 + 0.5 * t636;
-    let t791 = 0.5 * t659 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661 + 0.5 * t662
-        - 0.5 * t670 + 0.5 * t690;
-    let t792 = 0.5 * t659 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661 + 0.5 * t662
-        - 0.5 * t677 + 0.5 * t691;
-    let t793 = 0.5 * t284 - 0.5 * t283 - 0.5 * t545 + 0.5 * t546 - 0.5 * t685
-        + 0.5 * t686 - 0.5 * t687 + 0.5 * t688 + 0.5 * t689 + 0.5 * t692;
-    let t794 = 0.5 * t659 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661 + 0.5 * t662
-        - 0.5 * t703 + 0.5 * t708;
-    let t795 = 0.5 * t284 - 0.5 * t283 - 0.5 * t545 + 0.5 * t546 + 0.5 * t686
-        - 0.5 * t687 + 0.5 * t688 + 0.5 * t689 - 0.5 * t707 + 0.5 * t709;
-    let t796 = 0.5 * t284 - 0.5 * t283 - 0.5 * t545 + 0.5 * t546 + 0.5 * t686
-        - 0.5 * t687 + 0.5 * t688 + 0.5 * t689 - 0.5 * t713 + 0.5 * t714 - 0.5 * t715
-        + 0.5 * t716 - 0.5 * t717 + 0.5 * t718 + 0.5 * t719;
+    let t0 = q1.sin();
+    let t1 = q2.cos();
+    let t2 = q2.sin();
+    let t3 = q3.cos();
+    let t4 = q3.sin();
+    let t5 = q4.cos();
+    let t6 = q4.sin();
+    let t7 = q5.cos();
+    let t8 = q5.sin();
+    let t9 = q6.cos();
+    let t10 = q6.sin();
+    let t11 = q1.cos();
+    let t12 = -t0;
+    let t13 = t0;
+    let t14 = t1 * t11;
+    let t15 = t2 * t11;
+    let t16 = t1 * t13;
+    let t17 = t2 * t13;
+    let t18 = -t2;
+    let t19 = t1;
+    let t20 = p.o1z + p.o2z;
+    let t21 = t3 * t14 - t4 * t15;
+    let t22 = t4 * t14 + t3 * t15;
+    let t23 = p.o3x * t14;
+    let t24 = t3 * t16 - t4 * t17;
+    let t25 = t4 * t16 + t3 * t17;
+    let t26 = p.o3x * t16;
+    let t27 = t3 * t18 - t4 * t19;
+    let t28 = t4 * t18 + t3 * t19;
+    let t29 = t20 + p.o3x * t18;
+    let t30 = t5 * t21 - t6 * t22;
+    let t31 = t6 * t21 + t5 * t22;
+    let t32 = t23 + p.o4x * t21 + p.o4z * t22;
+    let t33 = t5 * t24 - t6 * t25;
+    let t34 = t6 * t24 + t5 * t25;
+    let t35 = t26 + p.o4x * t24 + p.o4z * t25;
+    let t36 = t5 * t27 - t6 * t28;
+    let t37 = t6 * t27 + t5 * t28;
+    let t38 = t29 + p.o4x * t27 + p.o4z * t28;
+    let t39 = t7 * t30 + t8 * t12;
+    let t40 = t7 * t12 - t8 * t30;
+    let t41 = t32 + p.o5x * t30;
+    let t42 = t7 * t33 + t8 * t11;
+    let t43 = t7 * t11 - t8 * t33;
+    let t44 = t35 + p.o5x * t33;
+    let t45 = t7 * t36;
+    let t46 = -t8 * t36;
+    let t47 = t38 + p.o5x * t36;
+    let t48 = t9 * t40 + t10 * t31;
+    let t49 = t9 * t31 - t10 * t40;
+    let t50 = t41 + p.o6x * t39;
+    let t51 = t9 * t43 + t10 * t34;
+    let t52 = t9 * t34 - t10 * t43;
+    let t53 = t44 + p.o6x * t42;
+    let t54 = t9 * t46 + t10 * t37;
+    let t55 = t9 * t37 - t10 * t46;
+    let t56 = t47 + p.o6x * t45;
+    let t57 = p.i6yy - p.i6zz + p.m6 * (p.c6z * p.c6z - p.c6y * p.c6y);
+    let t58 = p.i6yz - p.m6 * p.c6y * p.c6z;
+    let t59 = p.c1x * t11 + p.c1y * t12;
+    let t60 = p.c1x * t13 + p.c1y * t11;
+    let t61 = -t11 * t20;
+    let t62 = t12 * t20;
+    let t63 = dq2 * t12;
+    let t64 = dq2 * t11;
+    let t65 = dq2 * t61;
+    let t66 = dq2 * t62;
+    let t67 = -dq1 * t11;
+    let t68 = dq1 * t12;
+    let t69 = t11 * t63 - t12 * t64;
+    let t70 = -dq1 * t62;
+    let t71 = dq1 * t61;
+    let t72 = t62 * t63 - t61 * t64 + t11 * t65 - t12 * t66;
+    let t73 = p.c2x * t14 + p.c2y * t12 + p.c2z * t15;
+    let t74 = p.c2x * t16 + p.c2y * t11 + p.c2z * t17;
+    let t75 = t20 + p.c2x * t18 + p.c2z * t19;
+    let t76 = p.i2xx * t14 + p.i2xy * t12 + p.i2xz * t15;
+    let t77 = p.i2xy * t14 + p.i2yy * t12 + p.i2yz * t15;
+    let t78 = p.i2xz * t14 + p.i2yz * t12 + p.i2zz * t15;
+    let t79 = p.i2xx * t16 + p.i2xy * t11 + p.i2xz * t17;
+    let t80 = p.i2xz * t16 + p.i2yz * t11 + p.i2zz * t17;
+    let t81 = t14 * t76 + t12 * t77 + t15 * t78;
+    let t82 = t16 * t76 + t11 * t77 + t17 * t78;
+    let t83 = t18 * t76 + t19 * t78;
+    let t84 = t16 * t79 + t11 * (p.i2xy * t16 + p.i2yy * t11 + p.i2yz * t17) + t17 * t80;
+    let t85 = t18 * t79 + t19 * t80;
+    let t86 = t18 * (p.i2xx * t18 + p.i2xz * t19) + t19 * (p.i2xz * t18 + p.i2zz * t19);
+    let t87 = p.m2 * t73;
+    let t88 = p.m2 * t74;
+    let t89 = p.m2 * t75;
+    let t90 = p.m2 * (t73 * t73 + t74 * t74 + t75 * t75);
+    let t91 = t81 - t73 * t87 + t90;
+    let t92 = t82 - t74 * t87;
+    let t93 = t83 - t75 * t87;
+    let t94 = t84 + t90 - t74 * t88;
+    let t95 = t85 - t75 * t88;
+    let t96 = t86 + t90 - t75 * t89;
+    let t97 = t65 + t64 * t75 - dq1 * t74;
+    let t98 = t66 + dq1 * t73 - t63 * t75;
+    let t99 = t63 * t74 - t64 * t73;
+    let t100 = t64 * t83;
+    let t101 = dq1 * t82;
+    let t102 = t63 * t85;
+    let t103 = p.m2 * t97;
+    let t104 = p.m2 * t98;
+    let t105 = p.m2 * t99;
+    let t106 = p.m2 * (t73 * t97 + t74 * t98 + t75 * t99);
+    let t107 = -t11 * t29;
+    let t108 = t12 * t29;
+    let t109 = t11 * t23 - t12 * t26;
+    let t110 = t63 + dq3 * t12;
+    let t111 = t64 + dq3 * t11;
+    let t112 = t65 + dq3 * t107;
+    let t113 = t66 + dq3 * t108;
+    let t114 = dq3 * t109;
+    let t115 = t11 * t110 - t12 * t111;
+    let t116 = t109 * t111 - dq1 * t108 - t11 * t114;
+    let t117 = dq1 * t107 - t109 * t110 + t12 * t114;
+    let t118 = t108 * t110 - t107 * t111 + t11 * t112 - t12 * t113;
+    let t119 = t23 + p.c3x * t21 + p.c3y * t12 + p.c3z * t22;
+    let t120 = t26 + p.c3x * t24 + p.c3y * t11 + p.c3z * t25;
+    let t121 = t29 + p.c3x * t27 + p.c3z * t28;
+    let t122 = p.i3xx * t21 + p.i3xy * t12 + p.i3xz * t22;
+    let t123 = p.i3xy * t21 + p.i3yy * t12 + p.i3yz * t22;
+    let t124 = p.i3xz * t21 + p.i3yz * t12 + p.i3zz * t22;
+    let t125 = p.i3xx * t24 + p.i3xy * t11 + p.i3xz * t25;
+    let t126 = p.i3xz * t24 + p.i3yz * t11 + p.i3zz * t25;
+    let t127 = t21 * t122 + t12 * t123 + t22 * t124;
+    let t128 = t24 * t122 + t11 * t123 + t25 * t124;
+    let t129 = t27 * t122 + t28 * t124;
+    let t130 = t24 * t125 + t11 * (p.i3xy * t24 + p.i3yy * t11 + p.i3yz * t25)
+        + t25 * t126;
+    let t131 = t27 * t125 + t28 * t126;
+    let t132 = t27 * (p.i3xx * t27 + p.i3xz * t28) + t28 * (p.i3xz * t27 + p.i3zz * t28);
+    let t133 = p.m3 * t119;
+    let t134 = p.m3 * t120;
+    let t135 = p.m3 * t121;
+    let t136 = p.m3 * (t119 * t119 + t120 * t120 + t121 * t121);
+    let t137 = t127 - t119 * t133 + t136;
+    let t138 = t128 - t120 * t133;
+    let t139 = t129 - t121 * t133;
+    let t140 = t130 + t136 - t120 * t134;
+    let t141 = t131 - t121 * t134;
+    let t142 = t132 + t136 - t121 * t135;
+    let t143 = t112 + t111 * t121 - dq1 * t120;
+    let t144 = t113 + dq1 * t119 - t110 * t121;
+    let t145 = t114 + t110 * t120 - t111 * t119;
+    let t146 = t111 * t129;
+    let t147 = dq1 * t128;
+    let t148 = t110 * t131;
+    let t149 = p.m3 * t143;
+    let t150 = p.m3 * t144;
+    let t151 = p.m3 * t145;
+    let t152 = p.m3 * (t119 * t143 + t120 * t144 + t121 * t145);
+    let t153 = -t11 * t38;
+    let t154 = t12 * t38;
+    let t155 = t11 * t32 - t12 * t35;
+    let t156 = t110 + dq4 * t12;
+    let t157 = t111 + dq4 * t11;
+    let t158 = t112 + dq4 * t153;
+    let t159 = t113 + dq4 * t154;
+    let t160 = t114 + dq4 * t155;
+    let t161 = t11 * t156 - t12 * t157;
+    let t162 = t155 * t157 - dq1 * t154 - t11 * t160;
+    let t163 = dq1 * t153 - t155 * t156 + t12 * t160;
+    let t164 = t154 * t156 - t153 * t157 + t11 * t158 - t12 * t159;
+    let t165 = t32 + p.c4x * t30 + p.c4y * t12 + p.c4z * t31;
+    let t166 = t35 + p.c4x * t33 + p.c4y * t11 + p.c4z * t34;
+    let t167 = t38 + p.c4x * t36 + p.c4z * t37;
+    let t168 = p.i4xx * t30 + p.i4xy * t12 + p.i4xz * t31;
+    let t169 = p.i4xy * t30 + p.i4yy * t12 + p.i4yz * t31;
+    let t170 = p.i4xz * t30 + p.i4yz * t12 + p.i4zz * t31;
+    let t171 = p.i4xx * t33 + p.i4xy * t11 + p.i4xz * t34;
+    let t172 = p.i4xz * t33 + p.i4yz * t11 + p.i4zz * t34;
+    let t173 = t30 * t168 + t12 * t169 + t31 * t170;
+    let t174 = t33 * t168 + t11 * t169 + t34 * t170;
+    let t175 = t36 * t168 + t37 * t170;
+    let t176 = t33 * t171 + t11 * (p.i4xy * t33 + p.i4yy * t11 + p.i4yz * t34)
+        + t34 * t172;
+    let t177 = t36 * t171 + t37 * t172;
+    let t178 = t36 * (p.i4xx * t36 + p.i4xz * t37) + t37 * (p.i4xz * t36 + p.i4zz * t37);
+    let t179 = p.m4 * t165;
+    let t180 = p.m4 * t166;
+    let t181 = p.m4 * t167;
+    let t182 = p.m4 * (t165 * t165 + t166 * t166 + t167 * t167);
+    let t183 = t173 - t165 * t179 + t182;
+    let t184 = t174 - t166 * t179;
+    let t185 = t175 - t167 * t179;
+    let t186 = t176 + t182 - t166 * t180;
+    let t187 = t177 - t167 * t180;
+    let t188 = t178 + t182 - t167 * t181;
+    let t189 = t158 + t157 * t167 - dq1 * t166;
+    let t190 = t159 + dq1 * t165 - t156 * t167;
+    let t191 = t160 + t156 * t166 - t157 * t165;
+    let t192 = t157 * t175;
+    let t193 = dq1 * t174;
+    let t194 = t156 * t177;
+    let t195 = p.m4 * t189;
+    let t196 = p.m4 * t190;
+    let t197 = p.m4 * t191;
+    let t198 = p.m4 * (t165 * t189 + t166 * t190 + t167 * t191);
+    let t199 = t37 * t44 - t34 * t47;
+    let t200 = t31 * t47 - t37 * t41;
+    let t201 = t34 * t41 - t31 * t44;
+    let t202 = t156 + dq5 * t31;
+    let t203 = t157 + dq5 * t34;
+    let t204 = dq1 + dq5 * t37;
+    let t205 = t158 + dq5 * t199;
+    let t206 = t159 + dq5 * t200;
+    let t207 = t160 + dq5 * t201;
+    let t208 = t37 * t203 - t34 * t204;
+    let t209 = t31 * t204 - t37 * t202;
+    let t210 = t34 * t202 - t31 * t203;
+    let t211 = t201 * t203 - t200 * t204 + t37 * t206 - t34 * t207;
+    let t212 = t199 * t204 - t201 * t202 + t31 * t207 - t37 * t205;
+    let t213 = t200 * t202 - t199 * t203 + t34 * t205 - t31 * t206;
+    let t214 = t41 + p.c5x * t39 + p.c5z * t31;
+    let t215 = t44 + p.c5x * t42 + p.c5z * t34;
+    let t216 = t47 + p.c5x * t45 + p.c5z * t37;
+    let t217 = p.i5xx * t39 + p.i5xy * t40 + p.i5xz * t31;
+    let t218 = p.i5xy * t39 + p.i5yy * t40 + p.i5yz * t31;
+    let t219 = p.i5xz * t39 + p.i5yz * t40 + p.i5zz * t31;
+    let t220 = p.i5xx * t42 + p.i5xy * t43 + p.i5xz * t34;
+    let t221 = p.i5xy * t42 + p.i5yy * t43 + p.i5yz * t34;
+    let t222 = p.i5xz * t42 + p.i5yz * t43 + p.i5zz * t34;
+    let t223 = t39 * t217 + t40 * t218 + t31 * t219;
+    let t224 = t42 * t217 + t43 * t218 + t34 * t219;
+    let t225 = t45 * t217 + t46 * t218 + t37 * t219;
+    let t226 = t42 * t220 + t43 * t221 + t34 * t222;
+    let t227 = t45 * t220 + t46 * t221 + t37 * t222;
+    let t228 = t45 * (p.i5xx * t45 + p.i5xy * t46 + p.i5xz * t37)
+        + t46 * (p.i5xy * t45 + p.i5yy * t46 + p.i5yz * t37)
+        + t37 * (p.i5xz * t45 + p.i5yz * t46 + p.i5zz * t37);
+    let t229 = p.m5 * t214;
+    let t230 = p.m5 * t215;
+    let t231 = p.m5 * t216;
+    let t232 = p.m5 * (t214 * t214 + t215 * t215 + t216 * t216);
+    let t233 = t223 - t214 * t229 + t232;
+    let t234 = t224 - t215 * t229;
+    let t235 = t225 - t216 * t229;
+    let t236 = t226 + t232 - t215 * t230;
+    let t237 = t227 - t216 * t230;
+    let t238 = t228 + t232 - t216 * t231;
+    let t239 = t205 + t203 * t216 - t204 * t215;
+    let t240 = t206 + t204 * t214 - t202 * t216;
+    let t241 = t207 + t202 * t215 - t203 * t214;
+    let t242 = t203 * t225;
+    let t243 = t204 * t224;
+    let t244 = t202 * t227;
+    let t245 = p.m5 * t239;
+    let t246 = p.m5 * t240;
+    let t247 = p.m5 * t241;
+    let t248 = p.m5 * (t214 * t239 + t215 * t240 + t216 * t241);
+    let t249 = t45 * t53 - t42 * t56;
+    let t250 = t39 * t56 - t45 * t50;
+    let t251 = t42 * t50 - t39 * t53;
+    let t252 = t202 + dq6 * t39;
+    let t253 = t203 + dq6 * t42;
+    let t254 = t204 + dq6 * t45;
+    let t255 = t205 + dq6 * t249;
+    let t256 = t206 + dq6 * t250;
+    let t257 = t207 + dq6 * t251;
+    let t258 = t45 * t253 - t42 * t254;
+    let t259 = t39 * t254 - t45 * t252;
+    let t260 = t42 * t252 - t39 * t253;
+    let t261 = t251 * t253 - t250 * t254 + t45 * t256 - t42 * t257;
+    let t262 = t249 * t254 - t251 * t252 + t39 * t257 - t45 * t255;
+    let t263 = t250 * t252 - t249 * t253 + t42 * t255 - t39 * t256;
+    let t264 = t50 + p.c6x * t39 + p.c6y * t48 + p.c6z * t49;
+    let t265 = t53 + p.c6x * t42 + p.c6y * t51 + p.c6z * t52;
+    let t266 = t56 + p.c6x * t45 + p.c6y * t54 + p.c6z * t55;
+    let t267 = p.i6xx * t39 + p.i6xy * t48 + p.i6xz * t49;
+    let t268 = p.i6xy * t39 + p.i6yy * t48 + p.i6yz * t49;
+    let t269 = p.i6xz * t39 + p.i6yz * t48 + p.i6zz * t49;
+    let t270 = p.i6xx * t42 + p.i6xy * t51 + p.i6xz * t52;
+    let t271 = p.i6xy * t42 + p.i6yy * t51 + p.i6yz * t52;
+    let t272 = p.i6xz * t42 + p.i6yz * t51 + p.i6zz * t52;
+    let t273 = t39 * t267 + t48 * t268 + t49 * t269;
+    let t274 = t42 * t267 + t51 * t268 + t52 * t269;
+    let t275 = t45 * t267 + t54 * t268 + t55 * t269;
+    let t276 = t42 * t270 + t51 * t271 + t52 * t272;
+    let t277 = t45 * t270 + t54 * t271 + t55 * t272;
+    let t278 = t45 * (p.i6xx * t45 + p.i6xy * t54 + p.i6xz * t55)
+        + t54 * (p.i6xy * t45 + p.i6yy * t54 + p.i6yz * t55)
+        + t55 * (p.i6xz * t45 + p.i6yz * t54 + p.i6zz * t55);
+    let t279 = p.m6 * t264;
+    let t280 = p.m6 * t265;
+    let t281 = p.m6 * t266;
+    let t282 = p.m6 * (t264 * t264 + t265 * t265 + t266 * t266);
+    let t283 = t273 - t264 * t279 + t282;
+    let t284 = t274 - t265 * t279;
+    let t285 = t275 - t266 * t279;
+    let t286 = t276 + t282 - t265 * t280;
+    let t287 = t277 - t266 * t280;
+    let t288 = t278 + t282 - t266 * t281;
+    let t289 = t255 + t253 * t266 - t254 * t265;
+    let t290 = t256 + t254 * t264 - t252 * t266;
+    let t291 = t257 + t252 * t265 - t253 * t264;
+    let t292 = t253 * t275;
+    let t293 = t254 * t274;
+    let t294 = t252 * t277;
+    let t295 = p.m6 * t289;
+    let t296 = p.m6 * t290;
+    let t297 = p.m6 * t291;
+    let t298 = p.m6 * (t264 * t289 + t265 * t290 + t266 * t291);
+    let t299 = 2.0 * t292 - 2.0 * t293 + 2.0 * t298 - 2.0 * t264 * t295;
+    let t300 = t254 * t273 - t252 * t275 + t253 * t277 - t254 * t276 - t265 * t295
+        - t264 * t296;
+    let t301 = t252 * t274 - t253 * t273 + t253 * t278 - t254 * t277 - t266 * t295
+        - t264 * t297;
+    let t302 = 2.0 * t293 - 2.0 * t294 + 2.0 * t298 - 2.0 * t265 * t296;
+    let t303 = t252 * t276 - t253 * t274 + t254 * t275 - t252 * t278 - t266 * t296
+        - t265 * t297;
+    let t304 = 2.0 * t294 - 2.0 * t292 + 2.0 * t298 - 2.0 * t266 * t297;
+    let t305 = t252 * t283 + t253 * t284 + t254 * t285 + t257 * t280 - t256 * t281;
+    let t306 = t252 * t284 + t253 * t286 + t254 * t287 + t255 * t281 - t257 * t279;
+    let t307 = t252 * t285 + t253 * t287 + t254 * t288 + t256 * t279 - t255 * t280;
+    let t308 = p.m6 * t255 - t254 * t280 + t253 * t281;
+    let t309 = p.m6 * t256 - t252 * t281 + t254 * t279;
+    let t310 = p.m6 * t257 - t253 * t279 + t252 * t280;
+    let t311 = t39 * t283 + t42 * t284 + t45 * t285 + t251 * t280 - t250 * t281;
+    let t312 = t39 * t284 + t42 * t286 + t45 * t287 + t249 * t281 - t251 * t279;
+    let t313 = t39 * t285 + t42 * t287 + t45 * t288 + t250 * t279 - t249 * t280;
+    let t314 = p.m6 * t249 - t45 * t280 + t42 * t281;
+    let t315 = p.m6 * t250 - t39 * t281 + t45 * t279;
+    let t316 = p.m6 * t251 - t42 * t279 + t39 * t280;
+    let t317 = t39 * t299;
+    let t318 = t42 * t300;
+    let t319 = t45 * t301;
+    let t320 = t39 * t300;
+    let t321 = t42 * t302;
+    let t322 = t45 * t303;
+    let t323 = t39 * t301;
+    let t324 = t42 * t303;
+    let t325 = t45 * t304;
+    let t326 = t251 * t296;
+    let t327 = t250 * t297;
+    let t328 = t249 * t297;
+    let t329 = t251 * t295;
+    let t330 = t250 * t295;
+    let t331 = t249 * t296;
+    let t332 = t45 * t296;
+    let t333 = t42 * t297;
+    let t334 = t39 * t297;
+    let t335 = t45 * t295;
+    let t336 = t42 * t295;
+    let t337 = t39 * t296;
+    let t338 = t42 * t307;
+    let t339 = t45 * t306;
+    let t340 = t45 * t305;
+    let t341 = t39 * t307;
+    let t342 = t39 * t306;
+    let t343 = t42 * t305;
+    let t344 = t250 * t310;
+    let t345 = t251 * t309;
+    let t346 = t251 * t308;
+    let t347 = t249 * t310;
+    let t348 = t249 * t309;
+    let t349 = t250 * t308;
+    let t350 = t42 * t310;
+    let t351 = t45 * t309;
+    let t352 = t45 * t308;
+    let t353 = t39 * t310;
+    let t354 = t39 * t309;
+    let t355 = t42 * t308;
+    let t356 = t258 * t283 + t259 * t284 + t260 * t285 + t263 * t280 - t262 * t281
+        + 0.5 * t317 + 0.5 * t318 + 0.5 * t319 + 0.5 * t326 - 0.5 * t327 + 0.5 * t338
+        - 0.5 * t339 + 0.5 * t344 - 0.5 * t345;
+    let t357 = t258 * t284 + t259 * t286 + t260 * t287 + t261 * t281 - t263 * t279
+        + 0.5 * t320 + 0.5 * t321 + 0.5 * t322 + 0.5 * t328 - 0.5 * t329 + 0.5 * t340
+        - 0.5 * t341 + 0.5 * t346 - 0.5 * t347;
+    let t358 = t258 * t285 + t259 * t287 + t260 * t288 + t262 * t279 - t261 * t280
+        + 0.5 * t323 + 0.5 * t324 + 0.5 * t325 + 0.5 * t330 - 0.5 * t331 + 0.5 * t342
+        - 0.5 * t343 + 0.5 * t348 - 0.5 * t349;
+    let t359 = p.m6 * t261 - t260 * t280 + t259 * t281 - 0.5 * t332 + 0.5 * t333
+        + 0.5 * t350 - 0.5 * t351;
+    let t360 = p.m6 * t262 - t258 * t281 + t260 * t279 - 0.5 * t334 + 0.5 * t335
+        + 0.5 * t352 - 0.5 * t353;
+    let t361 = p.m6 * t263 - t259 * t279 + t258 * t280 - 0.5 * t336 + 0.5 * t337
+        + 0.5 * t354 - 0.5 * t355;
+    let t362 = 0.5 * t317 + 0.5 * t318 + 0.5 * t319 + 0.5 * t326 - 0.5 * t327
+        - 0.5 * t338 + 0.5 * t339 - 0.5 * t344 + 0.5 * t345;
+    let t363 = 0.5 * t320 + 0.5 * t321 + 0.5 * t322 + 0.5 * t328 - 0.5 * t329
+        - 0.5 * t340 + 0.5 * t341 - 0.5 * t346 + 0.5 * t347;
+    let t364 = 0.5 * t323 + 0.5 * t324 + 0.5 * t325 + 0.5 * t330 - 0.5 * t331
+        - 0.5 * t342 + 0.5 * t343 - 0.5 * t348 + 0.5 * t349;
+    let t365 = 0.5 * t333 - 0.5 * t332 - 0.5 * t350 + 0.5 * t351;
+    let t366 = 0.5 * t335 - 0.5 * t334 - 0.5 * t352 + 0.5 * t353;
+    let t367 = 0.5 * t337 - 0.5 * t336 - 0.5 * t354 + 0.5 * t355;
+    let t368 = p.m5 + p.m6;
+    let t369 = t229 + t279;
+    let t370 = t230 + t280;
+    let t371 = t231 + t281;
+    let t372 = t233 + t283;
+    let t373 = t234 + t284;
+    let t374 = t235 + t285;
+    let t375 = t236 + t286;
+    let t376 = t237 + t287;
+    let t377 = t238 + t288;
+    let t378 = t245 + t295;
+    let t379 = t246 + t296;
+    let t380 = t247 + t297;
+    let t381 = (2.0 * t242 - 2.0 * t243 + 2.0 * t248 - 2.0 * t214 * t245) + t299;
+    let t382 = (t204 * t223 - t202 * t225 + t203 * t227 - t204 * t226 - t215 * t245
+        - t214 * t246) + t300;
+    let t383 = (t202 * t224 - t203 * t223 + t203 * t228 - t204 * t227 - t216 * t245
+        - t214 * t247) + t301;
+    let t384 = (2.0 * t243 - 2.0 * t244 + 2.0 * t248 - 2.0 * t215 * t246) + t302;
+    let t385 = (t202 * t226 - t203 * t224 + t204 * t225 - t202 * t228 - t216 * t246
+        - t215 * t247) + t303;
+    let t386 = (2.0 * t244 - 2.0 * t242 + 2.0 * t248 - 2.0 * t216 * t247) + t304;
+    let t387 = (t202 * t233 + t203 * t234 + t204 * t235 + t207 * t230 - t206 * t231)
+        + t305;
+    let t388 = (t202 * t234 + t203 * t236 + t204 * t237 + t205 * t231 - t207 * t229)
+        + t306;
+    let t389 = (t202 * t235 + t203 * t237 + t204 * t238 + t206 * t229 - t205 * t230)
+        + t307;
+    let t390 = (p.m5 * t205 - t204 * t230 + t203 * t231) + t308;
+    let t391 = (p.m5 * t206 - t202 * t231 + t204 * t229) + t309;
+    let t392 = (p.m5 * t207 - t203 * t229 + t202 * t230) + t310;
+    let t393 = t31 * t374 + t34 * t376 + t37 * t377 + t200 * t369 - t199 * t370;
+    let t394 = t199 * t368 - t37 * t370 + t34 * t371;
+    let t395 = t200 * t368 - t31 * t371 + t37 * t369;
+    let t396 = t201 * t368 - t34 * t369 + t31 * t370;
+    let t397 = t31 * t381;
+    let t398 = t34 * t382;
+    let t399 = t37 * t383;
+    let t400 = t31 * t382;
+    let t401 = t34 * t384;
+    let t402 = t37 * t385;
+    let t403 = t31 * t383;
+    let t404 = t34 * t385;
+    let t405 = t37 * t386;
+    let t406 = t201 * t379;
+    let t407 = t200 * t380;
+    let t408 = t199 * t380;
+    let t409 = t201 * t378;
+    let t410 = t200 * t378;
+    let t411 = t199 * t379;
+    let t412 = t37 * t379;
+    let t413 = t34 * t380;
+    let t414 = t31 * t380;
+    let t415 = t37 * t378;
+    let t416 = t34 * t378;
+    let t417 = t31 * t379;
+    let t418 = t34 * t389;
+    let t419 = t37 * t388;
+    let t420 = t37 * t387;
+    let t421 = t31 * t389;
+    let t422 = t31 * t388;
+    let t423 = t34 * t387;
+    let t424 = t200 * t392;
+    let t425 = t201 * t391;
+    let t426 = t201 * t390;
+    let t427 = t199 * t392;
+    let t428 = t199 * t391;
+    let t429 = t200 * t390;
+    let t430 = t34 * t392;
+    let t431 = t37 * t391;
+    let t432 = t37 * t390;
+    let t433 = t31 * t392;
+    let t434 = t31 * t391;
+    let t435 = t34 * t390;
+    let t436 = t211 * t368 - t210 * t370 + t209 * t371 - 0.5 * t412 + 0.5 * t413
+        + 0.5 * t430 - 0.5 * t431;
+    let t437 = t212 * t368 - t208 * t371 + t210 * t369 - 0.5 * t414 + 0.5 * t415
+        + 0.5 * t432 - 0.5 * t433;
+    let t438 = t213 * t368 - t209 * t369 + t208 * t370 - 0.5 * t416 + 0.5 * t417
+        + 0.5 * t434 - 0.5 * t435;
+    let t439 = 0.5 * t413 - 0.5 * t412 - 0.5 * t430 + 0.5 * t431;
+    let t440 = 0.5 * t415 - 0.5 * t414 - 0.5 * t432 + 0.5 * t433;
+    let t441 = 0.5 * t417 - 0.5 * t416 - 0.5 * t434 + 0.5 * t435;
+    let t442 = p.m4 + t368;
+    let t443 = t179 + t369;
+    let t444 = t180 + t370;
+    let t445 = t181 + t371;
+    let t446 = t183 + t372;
+    let t447 = t184 + t373;
+    let t448 = t185 + t374;
+    let t449 = t186 + t375;
+    let t450 = t187 + t376;
+    let t451 = t188 + t377;
+    let t452 = t195 + t378;
+    let t453 = t196 + t379;
+    let t454 = t197 + t380;
+    let t455 = (2.0 * t192 - 2.0 * t193 + 2.0 * t198 - 2.0 * t165 * t195) + t381;
+    let t456 = (dq1 * t173 - t156 * t175 + t157 * t177 - dq1 * t176 - t166 * t195
+        - t165 * t196) + t382;
+    let t457 = (t156 * t174 - t157 * t173 + t157 * t178 - dq1 * t177 - t167 * t195
+        - t165 * t197) + t383;
+    let t458 = (2.0 * t193 - 2.0 * t194 + 2.0 * t198 - 2.0 * t166 * t196) + t384;
+    let t459 = (t156 * t176 - t157 * t174 + dq1 * t175 - t156 * t178 - t167 * t196
+        - t166 * t197) + t385;
+    let t460 = (t156 * t183 + t157 * t184 + dq1 * t185 + t160 * t180 - t159 * t181)
+        + t387;
+    let t461 = (t156 * t184 + t157 * t186 + dq1 * t187 + t158 * t181 - t160 * t179)
+        + t388;
+    let t462 = (t156 * t185 + t157 * t187 + dq1 * t188 + t159 * t179 - t158 * t180)
+        + t389;
+    let t463 = (p.m4 * t158 - dq1 * t180 + t157 * t181) + t390;
+    let t464 = (p.m4 * t159 - t156 * t181 + dq1 * t179) + t391;
+    let t465 = (p.m4 * t160 - t157 * t179 + t156 * t180) + t392;
+    let t466 = t12 * t448 + t11 * t450 + t154 * t443 - t153 * t444;
+    let t467 = t153 * t442 + t11 * t445;
+    let t468 = t154 * t442 - t12 * t445;
+    let t469 = t155 * t442 - t11 * t443 + t12 * t444;
+    let t470 = t12 * t455;
+    let t471 = t11 * t456;
+    let t472 = t12 * t456;
+    let t473 = t11 * t458;
+    let t474 = t12 * t457;
+    let t475 = t11 * t459;
+    let t476 = t155 * t453;
+    let t477 = t154 * t454;
+    let t478 = t153 * t454;
+    let t479 = t155 * t452;
+    let t480 = t154 * t452;
+    let t481 = t153 * t453;
+    let t482 = t11 * t454;
+    let t483 = t12 * t454;
+    let t484 = t11 * t452;
+    let t485 = t12 * t453;
+    let t486 = t11 * t462;
+    let t487 = t12 * t462;
+    let t488 = t12 * t461;
+    let t489 = t11 * t460;
+    let t490 = t154 * t465;
+    let t491 = t155 * t464;
+    let t492 = t155 * t463;
+    let t493 = t153 * t465;
+    let t494 = t153 * t464;
+    let t495 = t154 * t463;
+    let t496 = t11 * t465;
+    let t497 = t12 * t465;
+    let t498 = t12 * t464;
+    let t499 = t11 * t463;
+    let t500 = t162 * t442 - t161 * t444 + t68 * t445 + 0.5 * t482 + 0.5 * t496;
+    let t501 = t163 * t442 - t67 * t445 + t161 * t443 - 0.5 * t483 - 0.5 * t497;
+    let t502 = 0.5 * t482 - 0.5 * t496;
+    let t503 = 0.5 * t497 - 0.5 * t483;
+    let t504 = 0.5 * t485 - 0.5 * t484 - 0.5 * t498 + 0.5 * t499;
+    let t505 = p.m3 + t442;
+    let t506 = t133 + t443;
+    let t507 = t134 + t444;
+    let t508 = t135 + t445;
+    let t509 = t137 + t446;
+    let t510 = t138 + t447;
+    let t511 = t139 + t448;
+    let t512 = t140 + t449;
+    let t513 = t141 + t450;
+    let t514 = t142 + t451;
+    let t515 = t149 + t452;
+    let t516 = t150 + t453;
+    let t517 = t151 + t454;
+    let t518 = (2.0 * t146 - 2.0 * t147 + 2.0 * t152 - 2.0 * t119 * t149) + t455;
+    let t519 = (dq1 * t127 - t110 * t129 + t111 * t131 - dq1 * t130 - t120 * t149
+        - t119 * t150) + t456;
+    let t520 = (t110 * t128 - t111 * t127 + t111 * t132 - dq1 * t131 - t121 * t149
+        - t119 * t151) + t457;
+    let t521 = (2.0 * t147 - 2.0 * t148 + 2.0 * t152 - 2.0 * t120 * t150) + t458;
+    let t522 = (t110 * t130 - t111 * t128 + dq1 * t129 - t110 * t132 - t121 * t150
+        - t120 * t151) + t459;
+    let t523 = (t110 * t137 + t111 * t138 + dq1 * t139 + t114 * t134 - t113 * t135)
+        + t460;
+    let t524 = (t110 * t138 + t111 * t140 + dq1 * t141 + t112 * t135 - t114 * t133)
+        + t461;
+    let t525 = (t110 * t139 + t111 * t141 + dq1 * t142 + t113 * t133 - t112 * t134)
+        + t462;
+    let t526 = (p.m3 * t112 - dq1 * t134 + t111 * t135) + t463;
+    let t527 = (p.m3 * t113 - t110 * t135 + dq1 * t133) + t464;
+    let t528 = (p.m3 * t114 - t111 * t133 + t110 * t134) + t465;
+    let t529 = t12 * t511 + t11 * t513 + t108 * t506 - t107 * t507;
+    let t530 = t107 * t505 + t11 * t508;
+    let t531 = t108 * t505 - t12 * t508;
+    let t532 = t109 * t505 - t11 * t506 + t12 * t507;
+    let t533 = t12 * t518;
+    let t534 = t11 * t519;
+    let t535 = t12 * t519;
+    let t536 = t11 * t521;
+    let t537 = t12 * t520;
+    let t538 = t11 * t522;
+    let t539 = t109 * t516;
+    let t540 = t108 * t517;
+    let t541 = t107 * t517;
+    let t542 = t109 * t515;
+    let t543 = t108 * t515;
+    let t544 = t107 * t516;
+    let t545 = t11 * t517;
+    let t546 = t12 * t517;
+    let t547 = t11 * t525;
+    let t548 = t12 * t525;
+    let t549 = t12 * t524;
+    let t550 = t11 * t523;
+    let t551 = t108 * t528;
+    let t552 = t109 * t527;
+    let t553 = t109 * t526;
+    let t554 = t107 * t528;
+    let t555 = t107 * t527;
+    let t556 = t108 * t526;
+    let t557 = t11 * t528;
+    let t558 = t12 * t528;
+    let t559 = 0.5 * t545 - 0.5 * t557;
+    let t560 = 0.5 * t558 - 0.5 * t546;
+    let t561 = p.m2 + t505;
+    let t562 = t87 + t506;
+    let t563 = t88 + t507;
+    let t564 = t89 + t508;
+    let t565 = t92 + t510;
+    let t566 = t93 + t511;
+    let t567 = t95 + t513;
+    let t568 = t105 + t517;
+    let t569 = (dq1 * t81 - t63 * t83 + t64 * t85 - dq1 * t84 - t74 * t103 - t73 * t104)
+        + t519;
+    let t570 = (t63 * t93 + t64 * t95 + dq1 * t96 + t66 * t87 - t65 * t88) + t525;
+    let t571 = (t63 * t88 - t64 * t87) + t528;
+    let t572 = t12
+        * ((t63 * t82 - t64 * t81 + t64 * t86 - dq1 * t85 - t75 * t103 - t73 * t105)
+            + t520);
+    let t573 = t11
+        * ((t63 * t84 - t64 * t82 + dq1 * t83 - t63 * t86 - t75 * t104 - t74 * t105)
+            + t522);
+    let t574 = t62 * (t103 + t515);
+    let t575 = t61 * (t104 + t516);
+    let t576 = t12 * ((t63 * t92 + t64 * t94 + dq1 * t95 + t65 * t89) + t524);
+    let t577 = t11 * ((t63 * t91 + t64 * t92 + dq1 * t93 - t66 * t89) + t523);
+    let t578 = t61 * ((p.m2 * t66 - t63 * t89 + dq1 * t87) + t527);
+    let t579 = t62 * ((p.m2 * t65 - dq1 * t88 + t64 * t89) + t526);
+    let t580 = t12
+        * (t67 * t446 + t68 * t447 + t161 * t448 + t164 * t444 - t163 * t445 + 0.5 * t470
+            + 0.5 * t471 + 0.5 * t476 - 0.5 * t477 + 0.5 * t486 + 0.5 * t490
+            - 0.5 * t491);
+    let t581 = t11
+        * (t67 * t447 + t68 * t449 + t161 * t450 + t162 * t445 - t164 * t443 + 0.5 * t472
+            + 0.5 * t473 + 0.5 * t478 - 0.5 * t479 - 0.5 * t487 + 0.5 * t492
+            - 0.5 * t493);
+    let t582 = t12
+        * (t208 * t372 + t209 * t373 + t210 * t374 + t213 * t370 - t212 * t371
+            + 0.5 * t397 + 0.5 * t398 + 0.5 * t399 + 0.5 * t406 - 0.5 * t407 + 0.5 * t418
+            - 0.5 * t419 + 0.5 * t424 - 0.5 * t425);
+    let t583 = t11
+        * (t208 * t373 + t209 * t375 + t210 * t376 + t211 * t371 - t213 * t369
+            + 0.5 * t400 + 0.5 * t401 + 0.5 * t402 + 0.5 * t408 - 0.5 * t409 + 0.5 * t420
+            - 0.5 * t421 + 0.5 * t426 - 0.5 * t427);
+    let t584 = t12 * t356;
+    let t585 = t11 * t357;
+    let t586 = t67 * (t12 * t509 + t11 * t510 + t109 * t507 - t108 * t508);
+    let t587 = t68 * (t12 * t510 + t11 * t512 + t107 * t508 - t109 * t506);
+    let t588 = t12
+        * (0.5 * t533 + 0.5 * t534 + 0.5 * t539 - 0.5 * t540 - 0.5 * t547 - 0.5 * t551
+            + 0.5 * t552);
+    let t589 = t11
+        * (0.5 * t535 + 0.5 * t536 + 0.5 * t541 - 0.5 * t542 + 0.5 * t548 - 0.5 * t553
+            + 0.5 * t554);
+    let t590 = t67 * (t12 * t446 + t11 * t447 + t155 * t444 - t154 * t445);
+    let t591 = t68 * (t12 * t447 + t11 * t449 + t153 * t445 - t155 * t443);
+    let t592 = t12
+        * (0.5 * t470 + 0.5 * t471 + 0.5 * t476 - 0.5 * t477 - 0.5 * t486 - 0.5 * t490
+            + 0.5 * t491);
+    let t593 = t11
+        * (0.5 * t472 + 0.5 * t473 + 0.5 * t478 - 0.5 * t479 + 0.5 * t487 - 0.5 * t492
+            + 0.5 * t493);
+    let t594 = t67 * (t31 * t372 + t34 * t373 + t37 * t374 + t201 * t370 - t200 * t371);
+    let t595 = t68 * (t31 * t373 + t34 * t375 + t37 * t376 + t199 * t371 - t201 * t369);
+    let t596 = t12
+        * (0.5 * t397 + 0.5 * t398 + 0.5 * t399 + 0.5 * t406 - 0.5 * t407 - 0.5 * t418
+            + 0.5 * t419 - 0.5 * t424 + 0.5 * t425);
+    let t597 = t11
+        * (0.5 * t400 + 0.5 * t401 + 0.5 * t402 + 0.5 * t408 - 0.5 * t409 - 0.5 * t420
+            + 0.5 * t421 - 0.5 * t426 + 0.5 * t427);
+    let t598 = t67 * t311;
+    let t599 = t68 * t312;
+    let t600 = t12 * t362;
+    let t601 = t11 * t363;
     [
         [
-            dq2 * t722 + dq3 * t723 + dq4 * t724 + dq5 * t725 + dq6 * t726,
-            dq1 * t722
-                + dq2
-                    * (p.m2 * (p.c2y * p.c2z * t1 + p.c2x * p.c2y * t0) - p.i2xy * t0
-                        - p.i2yz * t1 + t474 + t475 + p.m3 * (t476 + t477) + t478 + t479
-                        + p.m4 * (t480 + t481)
-                        + p.m5 * (t192 * t329 + t196 * t336 + t198 * t339) + t482 + t483
-                        + t484 + p.m6 * (t229 * t362 + t231 * t368 + t233 * t371) + t485
-                        + t486 + t487) + dq3 * t727 + dq4 * t728 + dq5 * t729
-                + dq6 * t730,
-            dq1 * t723 + dq2 * t727
-                + dq3
-                    * (t474 + t475 + t478 + t479 + t482 + t483 + t484 + t485 + t486
-                        + t487 + t570 + t573
-                        + p.m5 * (t199 * t390 + t200 * t392 + t201 * t393)
-                        + p.m6 * (t236 * t399 + t245 * t401 + t254 * t402)) + dq4 * t731
-                + dq5 * t732 + dq6 * t733,
-            dq1 * t724 + dq2 * t728 + dq3 * t731
-                + dq4
-                    * (t478 + t479 + t482 + t483 + t484 + t485 + t486 + t487 + t602
-                        + p.m5 * (p.c5z * t6 * t409 - p.c5z * t7 * t411 + t202 * t412)
-                        + p.m6 * (t255 * t418 + t256 * t420 + t257 * t421)) + dq5 * t734
-                + dq6 * t735,
-            dq1 * t725 + dq2 * t729 + dq3 * t732 + dq4 * t734
-                + dq5
-                    * (t433 + t434 + p.m5 * p.c5x * t426
-                        + p.m6 * (t258 * t446 + t261 * t449 + t262 * t450) + t67 * t272
-                        + t274 * t436 + t276 * t440) + dq6 * t736,
-            dq1 * t726 + dq2 * t730 + dq3 * t733 + dq4 * t735 + dq5 * t736
-                + dq6 * (t467 + t468 + p.m6 * (p.c6y * t465 - p.c6z * t464)),
+            0.5
+                * (2.0 * p.m1 * (t59 * (-dq1 * t60) + t60 * (dq1 * t59))
+                    + ((2.0 * t102 - 2.0 * t100 + 2.0 * t106 - 2.0 * t75 * t105)
+                        + ((2.0 * t148 - 2.0 * t146 + 2.0 * t152 - 2.0 * t121 * t151)
+                            + ((2.0 * t194 - 2.0 * t192 + 2.0 * t198 - 2.0 * t167 * t197)
+                                + t386)))),
+            t67 * t566 + t68 * t567 + t69 * (t96 + t514) + t71 * t562 - t70 * t563
+                + 0.5 * t572 + 0.5 * t573 + 0.5 * t574 - 0.5 * t575 + 0.5 * t576
+                - 0.5 * t577 + 0.5 * t578 - 0.5 * t579,
+            t67 * t511 + t68 * t513 + t115 * t514 + t117 * t506 - t116 * t507
+                + 0.5 * t537 + 0.5 * t538 + 0.5 * t543 - 0.5 * t544 + 0.5 * t549
+                - 0.5 * t550 + 0.5 * t555 - 0.5 * t556,
+            t67 * t448 + t68 * t450 + t161 * t451 + t163 * t443 - t162 * t444
+                + 0.5 * t474 + 0.5 * t475 + 0.5 * t480 - 0.5 * t481 + 0.5 * t488
+                - 0.5 * t489 + 0.5 * t494 - 0.5 * t495,
+            t208 * t374 + t209 * t376 + t210 * t377 + t212 * t369 - t211 * t370
+                + 0.5 * t403 + 0.5 * t404 + 0.5 * t405 + 0.5 * t410 - 0.5 * t411
+                + 0.5 * t422 - 0.5 * t423 + 0.5 * t428 - 0.5 * t429,
+            t358,
         ],
         [
-            dq1
-                * (0.5 * t286 - t285 + 0.5 * t287 + 0.5 * t288 - 0.5 * t289 - 0.5 * t297
-                    - 0.5 * t299 - 0.5 * t300 - 0.5 * t301 - 0.5 * t302 - 0.5 * t313
-                    - 0.5 * t314 - 0.5 * t315 - 0.5 * t316 - 0.5 * t317 - 0.5 * t340
-                    - 0.5 * t341 - 0.5 * t342 - 0.5 * t343 - 0.5 * t344 - 0.5 * t345
-                    - 0.5 * t349 - 0.5 * t372 - 0.5 * t373 - 0.5 * t377 - 0.5 * t378
-                    - 0.5 * t379 - 0.5 * t380 - 0.5 * t381) + dq3 * t737 + dq4 * t738
-                + dq5 * t739 + dq6 * t740,
-            dq3 * t741 + dq4 * t742 + dq5 * t743 + dq6 * t744,
-            dq1 * t737 + dq2 * t741
-                + dq3
-                    * (p.m3 * (p.o3x * p.c3z * t2 - p.o3x * p.c3x * t3)
-                        + p.m4 * (t168 * t489 + t169 * t490)
-                        + p.m5 * (t199 * t492 + t200 * t493 + t201 * t490)
-                        + p.m6 * (t236 * t503 + t245 * t507 + t254 * t508)) + dq4 * t745
-                + dq5 * t746 + dq6 * t747,
-            dq1 * t738 + dq2 * t742 + dq3 * t745
-                + dq4
-                    * (p.m4 * (p.c4z * t158 - p.c4x * t163)
-                        + p.m5 * (p.c5z * t6 * t511 - p.c5z * t7 * t512 + t163 * t202)
-                        + p.m6 * (t255 * t518 + t256 * t520 + t257 * t521)) + dq5 * t748
-                + dq6 * t749,
-            dq1 * t739 + dq2 * t743 + dq3 * t746 + dq4 * t748
-                + dq5
-                    * (t532 - t533 + p.m5 * p.c5x * t523
-                        + p.m6 * (t258 * t539 + t261 * t541 + t262 * t542) + t682 - t683
-                        + t684) + dq6 * t750,
-            dq1 * t740 + dq2 * t744 + dq3 * t747 + dq4 * t749 + dq5 * t750
-                + dq6 * (p.m6 * (p.c6y * t558 - p.c6z * t557) - t560 - t561),
+            0.5 * t572 + 0.5 * t573 + 0.5 * t574 - 0.5 * t575 - 0.5 * t576 + 0.5 * t577
+                - 0.5 * t578 + 0.5 * t579,
+            t67 * (t12 * (t91 + t509) + t11 * t565 - t62 * t564)
+                + t68 * (t12 * t565 + t11 * (t94 + t512) + t61 * t564)
+                + t69 * (t12 * t566 + t11 * t567 + t62 * t562 - t61 * t563)
+                + t70 * (t61 * t561 + t11 * t564) + t71 * (t62 * t561 - t12 * t564)
+                + t72 * (t12 * t563 - t11 * t562)
+                + t12
+                    * (0.5 * t12
+                        * ((2.0 * t100 - 2.0 * t101 + 2.0 * t106 - 2.0 * t73 * t103)
+                            + t518) + 0.5 * t11 * t569 - 0.5 * t62 * t568
+                        - 0.5 * t11 * t570 - 0.5 * t62 * t571)
+                + t11
+                    * (0.5 * t12 * t569
+                        + 0.5 * t11
+                            * ((2.0 * t101 - 2.0 * t102 + 2.0 * t106 - 2.0 * t74 * t104)
+                                + t521) + 0.5 * t61 * t568 + 0.5 * t12 * t570
+                        + 0.5 * t61 * t571) + t61 * (0.5 * t11 * t568 - 0.5 * t11 * t571)
+                + t62 * (0.5 * t12 * t571 - 0.5 * t12 * t568),
+            t12
+                * (t67 * t509 + t68 * t510 + t115 * t511 + t118 * t507 - t117 * t508
+                    + 0.5 * t533 + 0.5 * t534 + 0.5 * t539 - 0.5 * t540 + 0.5 * t547
+                    + 0.5 * t551 - 0.5 * t552)
+                + t11
+                    * (t67 * t510 + t68 * t512 + t115 * t513 + t116 * t508 - t118 * t506
+                        + 0.5 * t535 + 0.5 * t536 + 0.5 * t541 - 0.5 * t542 - 0.5 * t548
+                        + 0.5 * t553 - 0.5 * t554)
+                + t61
+                    * (t116 * t505 - t115 * t507 + t68 * t508 + 0.5 * t545 + 0.5 * t557)
+                + t62
+                    * (t117 * t505 - t67 * t508 + t115 * t506 - 0.5 * t546 - 0.5 * t558),
+            t580 + t581 + t61 * t500 + t62 * t501,
+            t582 + t583 + t61 * t436 + t62 * t437,
+            t584 + t585 + t61 * t359 + t62 * t360,
         ],
         [
-            dq1
-                * (-0.5 * t299 - 0.5 * t300 - 0.5 * t301 - 0.5 * t302 - 0.5 * t314
-                    - 0.5 * t315 - 0.5 * t316 - 0.5 * t317 - 0.5 * t341 - 0.5 * t342
-                    - 0.5 * t343 - 0.5 * t344 - 0.5 * t345 - 0.5 * t349 - 0.5 * t373
-                    - 0.5 * t377 - 0.5 * t378 - 0.5 * t379 - 0.5 * t380 - 0.5 * t381
-                    - 0.5 * t382 - 0.5 * t385 - 0.5 * t394 - 0.5 * t403) + dq2 * t751
-                + dq4 * t752 + dq5 * t753 + dq6 * t754,
-            dq1 * t751 + dq2 * (-0.5 * t637 - 0.5 * t638 - 0.5 * t639 - 0.5 * t640)
-                + dq4 * t755 + dq5 * t756 + dq6 * t757,
-            dq4 * t758 + dq5 * t759 + dq6 * t760,
-            dq1 * t752 + dq2 * t755 + dq3 * t758
-                + dq4
-                    * (p.m4 * (p.c4z * t166 - p.c4x * t167)
-                        + p.m5 * (p.c5z * t6 * t577 - p.c5z * t7 * t578 + t167 * t202)
-                        + p.m6 * (t255 * t577 + t256 * t580 + t257 * t581)) + dq5 * t761
-                + dq6 * t762,
-            dq1 * t753 + dq2 * t756 + dq3 * t759 + dq4 * t761
-                + dq5
-                    * (t532 - t533 + t682 - t683 + t684 + p.m5 * p.c5x * t583
-                        + p.m6 * (t258 * t587 + t261 * t591 + t262 * t595)) + dq6 * t763,
-            dq1 * t754 + dq2 * t757 + dq3 * t760 + dq4 * t762 + dq5 * t763
-                + dq6 * (p.m6 * (p.c6y * t600 - p.c6z * t599) - t560 - t561),
+            0.5 * t537 + 0.5 * t538 + 0.5 * t543 - 0.5 * t544 - 0.5 * t549 + 0.5 * t550
+                - 0.5 * t555 + 0.5 * t556,
+            t586 + t587 + t69 * t529 + t70 * t530 + t71 * t531 + t72 * t532 + t588 + t589
+                + t61 * t559 + t62 * t560,
+            t586 + t587 + t588 + t589 + t115 * t529 + t116 * t530 + t117 * t531
+                + t118 * t532 + t107 * t559 + t108 * t560
+                + t109
+                    * (0.5 * t12 * t516 - 0.5 * t11 * t515 - 0.5 * t12 * t527
+                        + 0.5 * t11 * t526),
+            t580 + t581 + t107 * t500 + t108 * t501
+                + t109
+                    * (t164 * t442 - t68 * t443 + t67 * t444 - 0.5 * t484 + 0.5 * t485
+                        + 0.5 * t498 - 0.5 * t499),
+            t582 + t583 + t107 * t436 + t108 * t437 + t109 * t438,
+            t584 + t585 + t107 * t359 + t108 * t360 + t109 * t361,
         ],
         [
-            dq1
-                * (-0.5 * t314 - 0.5 * t315 - 0.5 * t316 - 0.5 * t317 - 0.5 * t341
-                    - 0.5 * t342 - 0.5 * t343 - 0.5 * t344 - 0.5 * t345 - 0.5 * t349
-                    - 0.5 * t373 - 0.5 * t377 - 0.5 * t378 - 0.5 * t379 - 0.5 * t380
-                    - 0.5 * t381 - 0.5 * t404 - 0.5 * t413 - 0.5 * t422) + dq2 * t764
-                + dq3 * t765 + dq5 * t766 + dq6 * t767,
-            dq1 * t764 + dq2 * (-0.5 * t641 - 0.5 * t642 - 0.5 * t643) + dq3 * t768
-                + dq5 * t769 + dq6 * t770,
-            dq1 * t765 + dq2 * t768 + dq3 * (-0.5 * t693 - 0.5 * t694 - 0.5 * t695)
-                + dq5 * t771 + dq6 * t772,
-            dq5 * t773 + dq6 * t774,
-            dq1 * t766 + dq2 * t769 + dq3 * t771 + dq4 * t773
-                + dq5
-                    * (t532 - t533 + t682 - t683 + t684 - p.m5 * p.c5x * p.c5z * t6
-                        + p.m6 * (t258 * t608 + t261 * t609 + t262 * t610)) + dq6 * t775,
-            dq1 * t767 + dq2 * t770 + dq3 * t772 + dq4 * t774 + dq5 * t775
-                + dq6
-                    * (p.o5x * p.m6 * p.c6y * t9 - t560 - t561
-                        + p.o5x * p.m6 * p.c6z * t8 + p.o6x * p.m6 * p.c6y * t6 * t9
-                        + p.o6x * p.m6 * p.c6z * t6 * t8 + p.m6 * p.c6x * p.c6y * t6 * t9
-                        + p.m6 * p.c6x * p.c6z * t6 * t8),
+            0.5 * t474 + 0.5 * t475 + 0.5 * t480 - 0.5 * t481 - 0.5 * t488 + 0.5 * t489
+                - 0.5 * t494 + 0.5 * t495,
+            t590 + t591 + t69 * t466 + t70 * t467 + t71 * t468 + t72 * t469 + t592 + t593
+                + t61 * t502 + t62 * t503,
+            t590 + t591 + t592 + t593 + t115 * t466 + t116 * t467 + t117 * t468
+                + t118 * t469 + t107 * t502 + t108 * t503 + t109 * t504,
+            t590 + t591 + t592 + t593 + t161 * t466 + t162 * t467 + t163 * t468
+                + t164 * t469 + t153 * t502 + t154 * t503 + t155 * t504,
+            t582 + t583 + t153 * t436 + t154 * t437 + t155 * t438,
+            t584 + t585 + t153 * t359 + t154 * t360 + t155 * t361,
         ],
         [
-            dq1
-                * (-0.5 * t428 - 0.5 * t429 - 0.5 * t430 - 0.5 * t431 - 0.5 * t432
-                    - 0.5 * t435 - 0.5 * t451 - 0.5 * t452 - 0.5 * t456 - 0.5 * t457
-                    - 0.5 * t458 - 0.5 * t459 - 0.5 * t460) + dq2 * t776 + dq3 * t777
-                + dq4 * t778 + dq6 * t779,
-            dq1 * t776
-                + dq2
-                    * (0.5 * t648 - 0.5 * t645 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649
-                        - 0.5 * t650 - 0.5 * t651 - 0.5 * t652 + 0.5 * t653 - 0.5 * t654
-                        - 0.5 * t655 + 0.5 * t656) + dq3 * t780 + dq4 * t781
-                + dq6 * t782,
-            dq1 * t777 + dq2 * t780
-                + dq3
-                    * (0.5 * t648 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649 - 0.5 * t651
-                        - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656
-                        - 0.5 * t696 - 0.5 * t697) + dq4 * t783 + dq6 * t784,
-            dq1 * t778 + dq2 * t781 + dq3 * t783
-                + dq4
-                    * (0.5 * t648 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649 - 0.5 * t651
-                        - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656
-                        - t710 - 0.5 * t711) + dq6 * t785,
-            dq6 * t786,
-            dq1 * t779 + dq2 * t782 + dq3 * t784 + dq4 * t785 + dq5 * t786
-                + dq6
-                    * (t278 - t279 - p.o6x * p.m6 * p.c6y * t8
-                        + p.o6x * p.m6 * p.c6z * t9 - p.m6 * p.c6x * p.c6y * t8
-                        + p.m6 * p.c6x * p.c6z * t9),
+            0.5 * t403 + 0.5 * t404 + 0.5 * t405 + 0.5 * t410 - 0.5 * t411 - 0.5 * t422
+                + 0.5 * t423 - 0.5 * t428 + 0.5 * t429,
+            t594 + t595 + t69 * t393 + t70 * t394 + t71 * t395 + t72 * t396 + t596 + t597
+                + t61 * t439 + t62 * t440,
+            t594 + t595 + t596 + t597 + t115 * t393 + t116 * t394 + t117 * t395
+                + t118 * t396 + t107 * t439 + t108 * t440 + t109 * t441,
+            t594 + t595 + t596 + t597 + t161 * t393 + t162 * t394 + t163 * t395
+                + t164 * t396 + t153 * t439 + t154 * t440 + t155 * t441,
+            dq6
+                * (0.5 * t9 * (t10 * t57 + 2.0 * t9 * t58)
+                    + 0.5 * t10 * (t9 * t57 - 2.0 * t10 * t58)),
+            t31 * t356 + t34 * t357 + t37 * t358 + t199 * t359 + t200 * t360
+                + t201 * t361,
         ],
         [
-            dq1
-                * (-0.5 * t466 - 0.5 * t469 - 0.5 * t470 - 0.5 * t471 - 0.5 * t472
-                    - 0.5 * t473) + dq2 * t787 + dq3 * t788 + dq4 * t789 + dq5 * t790,
-            dq1 * t787
-                + dq2
-                    * (0.5 * t659 - 0.5 * t657 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661
-                        + 0.5 * t662) + dq3 * t791 + dq4 * t792 + dq5 * t793,
-            dq1 * t788 + dq2 * t791
-                + dq3
-                    * (0.5 * t659 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661 + 0.5 * t662
-                        - 0.5 * t699) + dq4 * t794 + dq5 * t795,
-            dq1 * t789 + dq2 * t792 + dq3 * t794
-                + dq4
-                    * (0.5 * t659 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661 + 0.5 * t662
-                        - 0.5 * t712) + dq5 * t796,
-            dq1 * t790 + dq2 * t793 + dq3 * t795 + dq4 * t796
-                + dq5 * (-0.5 * t720 - 0.5 * t721),
+            t364,
+            t598 + t599 + t69 * t313 + t70 * t314 + t71 * t315 + t72 * t316 + t600 + t601
+                + t61 * t365 + t62 * t366,
+            t598 + t599 + t600 + t601 + t115 * t313 + t116 * t314 + t117 * t315
+                + t118 * t316 + t107 * t365 + t108 * t366 + t109 * t367,
+            t598 + t599 + t600 + t601 + t161 * t313 + t162 * t314 + t163 * t315
+                + t164 * t316 + t153 * t365 + t154 * t366 + t155 * t367,
+            t208 * t311 + t209 * t312 + t210 * t313 + t211 * t314 + t212 * t315
+                + t213 * t316 + t31 * t362 + t34 * t363 + t37 * t364 + t199 * t365
+                + t200 * t366 + t201 * t367,
             0.0,
         ],
     ]
@@ -1818,6 +1431,7 @@ pub fn coriolis_times(
     dq: &[f64; DOF],
     v: &[f64; DOF],
 ) -> [f64; DOF] {
+    let q1 = q[0];
     let q2 = q[1];
     let q3 = q[2];
     let q4 = q[3];
@@ -1829,1432 +1443,1046 @@ pub fn coriolis_times(
     let dq4 = dq[3];
     let dq5 = dq[4];
     let dq6 = dq[5];
-    let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = t0 * t2;
-    let t11 = t1 * t3;
-    let t12 = t10 - t11;
-    let t13 = p.o3x * t0;
-    let t14 = -t0 * t3 - t1 * t2;
-    let t15 = p.o3x * t1;
-    let t16 = p.o4x * t2;
-    let t17 = p.o4z * t3;
-    let t18 = t0 * t2 * t4;
-    let t19 = t0 * t3 * t5;
-    let t20 = t1 * t2 * t5;
-    let t21 = t1 * t3 * t4;
-    let t22 = t18 - t19 - t20 - t21;
-    let t23 = t0 * t2 * t5;
-    let t24 = t0 * t3 * t4;
-    let t25 = t1 * t2 * t4;
-    let t26 = t1 * t3 * t5;
-    let t27 = t23 + t24 + t25 - t26;
-    let t28 = p.o4x * t0 * t2;
-    let t29 = p.o4x * t1 * t3;
-    let t30 = p.o4z * t0 * t3;
-    let t31 = p.o4z * t1 * t2;
-    let t32 = t13 + t28 - t29 + t30 + t31;
-    let t33 = t26 - t23 - t24 - t25;
-    let t34 = p.o4x * t0 * t3;
-    let t35 = p.o4x * t1 * t2;
-    let t36 = p.o4z * t0 * t2;
-    let t37 = p.o4z * t1 * t3;
-    let t38 = p.o2z - t15 - t34 - t35 + t36 - t37;
-    let t39 = t2 * t4 * t6;
-    let t40 = t3 * t5 * t6;
-    let t41 = t39 - t40;
-    let t42 = p.o5x * t2 * t4;
-    let t43 = p.o5x * t3 * t5;
-    let t44 = -t3 * t4 * t6 - t2 * t5 * t6;
-    let t45 = p.o5x * t2 * t5;
-    let t46 = p.o5x * t3 * t4;
-    let t47 = t0 * t2 * t4 * t6;
-    let t48 = t0 * t3 * t5 * t6;
-    let t49 = t1 * t2 * t5 * t6;
-    let t50 = t1 * t3 * t4 * t6;
-    let t51 = t47 - t48 - t49 - t50;
-    let t52 = t0 * t2 * t4 * t7;
-    let t53 = t0 * t3 * t5 * t7;
-    let t54 = t1 * t2 * t5 * t7;
-    let t55 = t1 * t3 * t4 * t7;
-    let t56 = t53 - t52 + t54 + t55;
-    let t57 = p.o5x * t0 * t2 * t4;
-    let t58 = p.o5x * t0 * t3 * t5;
-    let t59 = p.o5x * t1 * t2 * t5;
-    let t60 = p.o5x * t1 * t3 * t4;
-    let t61 = t13 + t28 - t29 + t30 + t31 + t57 - t58 - t59 - t60;
-    let t62 = t0 * t2 * t5 * t6;
-    let t63 = t0 * t3 * t4 * t6;
-    let t64 = t1 * t2 * t4 * t6;
-    let t65 = t1 * t3 * t5 * t6;
-    let t66 = t65 - t62 - t63 - t64;
-    let t67 = t0 * t2 * t5 * t7 + t0 * t3 * t4 * t7 + t1 * t2 * t4 * t7
-        - t1 * t3 * t5 * t7;
-    let t68 = p.o5x * t0 * t2 * t5;
-    let t69 = p.o5x * t0 * t3 * t4;
-    let t70 = p.o5x * t1 * t2 * t4;
-    let t71 = p.o5x * t1 * t3 * t5;
-    let t72 = p.o2z - t15 - t34 - t35 + t36 - t37 - t68 - t69 - t70 + t71;
-    let t73 = t2 * t4 * t7 * t8;
-    let t74 = t2 * t5 * t9;
-    let t75 = t3 * t4 * t9;
-    let t76 = t3 * t5 * t7 * t8;
-    let t77 = t74 - t73 + t75 + t76;
-    let t78 = t2 * t4 * t7 * t9;
-    let t79 = t2 * t5 * t8;
-    let t80 = t3 * t4 * t8;
-    let t81 = t3 * t5 * t7 * t9;
-    let t82 = t78 + t79 + t80 - t81;
-    let t83 = p.o6x * t2 * t4 * t6;
-    let t84 = p.o6x * t3 * t5 * t6;
-    let t85 = p.o3x + t16 + t17 + t42 - t43 + t83 - t84;
-    let t86 = t2 * t4 * t9;
-    let t87 = t2 * t5 * t7 * t8;
-    let t88 = t3 * t4 * t7 * t8;
-    let t89 = t3 * t5 * t9;
-    let t90 = t86 + t87 + t88 - t89;
-    let t91 = t2 * t4 * t8 - t2 * t5 * t7 * t9 - t3 * t4 * t7 * t9 - t3 * t5 * t8;
-    let t92 = p.o6x * t2 * t5 * t6;
-    let t93 = p.o6x * t3 * t4 * t6;
-    let t94 = p.o4z * t2 - p.o4x * t3 - t45 - t46 - t92 - t93;
-    let t95 = t0 * t2 * t4 * t7 * t8;
-    let t96 = t0 * t2 * t5 * t9;
-    let t97 = t0 * t3 * t4 * t9;
-    let t98 = t0 * t3 * t5 * t7 * t8;
-    let t99 = t1 * t2 * t4 * t9;
-    let t100 = t1 * t2 * t5 * t7 * t8;
-    let t101 = t1 * t3 * t4 * t7 * t8;
-    let t102 = t1 * t3 * t5 * t9;
-    let t103 = t96 - t95 + t97 + t98 + t99 + t100 + t101 - t102;
-    let t104 = t0 * t2 * t4 * t7 * t9;
-    let t105 = t0 * t2 * t5 * t8;
-    let t106 = t0 * t3 * t4 * t8;
-    let t107 = t0 * t3 * t5 * t7 * t9;
-    let t108 = t1 * t2 * t4 * t8;
-    let t109 = t1 * t2 * t5 * t7 * t9;
-    let t110 = t1 * t3 * t4 * t7 * t9;
-    let t111 = t1 * t3 * t5 * t8;
-    let t112 = t104 + t105 + t106 - t107 + t108 - t109 - t110 - t111;
-    let t113 = p.o6x * t0 * t2 * t4 * t6;
-    let t114 = p.o6x * t0 * t3 * t5 * t6;
-    let t115 = p.o6x * t1 * t2 * t5 * t6;
-    let t116 = p.o6x * t1 * t3 * t4 * t6;
-    let t117 = t13 + t28 - t29 + t30 + t31 + t57 - t58 - t59 - t60 + t113 - t114 - t115
-        - t116;
-    let t118 = t0 * t2 * t4 * t9;
-    let t119 = t0 * t2 * t5 * t7 * t8;
-    let t120 = t0 * t3 * t4 * t7 * t8;
-    let t121 = t0 * t3 * t5 * t9;
-    let t122 = t1 * t2 * t4 * t7 * t8;
-    let t123 = t1 * t2 * t5 * t9;
-    let t124 = t1 * t3 * t4 * t9;
-    let t125 = t1 * t3 * t5 * t7 * t8;
-    let t126 = t118 + t119 + t120 - t121 + t122 - t123 - t124 - t125;
-    let t127 = t0 * t2 * t4 * t8 - t0 * t2 * t5 * t7 * t9 - t0 * t3 * t4 * t7 * t9
-        - t0 * t3 * t5 * t8 - t1 * t2 * t4 * t7 * t9 - t1 * t2 * t5 * t8
-        - t1 * t3 * t4 * t8 + t1 * t3 * t5 * t7 * t9;
-    let t128 = p.o6x * t0 * t2 * t5 * t6;
-    let t129 = p.o6x * t0 * t3 * t4 * t6;
-    let t130 = p.o6x * t1 * t2 * t4 * t6;
-    let t131 = p.o6x * t1 * t3 * t5 * t6;
-    let t132 = p.o2z - t15 - t34 - t35 + t36 - t37 - t68 - t69 - t70 + t71 - t128 - t129
-        - t130 + t131;
-    let t133 = p.i2xz * t0;
-    let t134 = p.i2xz * t1;
-    let t135 = p.c3y * t1 * t3 - p.c3y * t0 * t2;
-    let t136 = t13 + p.c3x * t0 * t2 - p.c3x * t1 * t3 + p.c3z * t0 * t3
-        + p.c3z * t1 * t2;
-    let t137 = p.c3y * t0 * t3;
-    let t138 = p.c3y * t1 * t2;
-    let t139 = -t137 - t138;
-    let t140 = p.c3z + p.o3x * t3;
-    let t141 = -p.c3x - p.o3x * t2;
-    let t142 = p.i3xz * t14;
-    let t143 = t22 * t32;
-    let t144 = t33 * t38;
-    let t145 = p.c4x + t143 + t144;
-    let t146 = p.c4z + t27 * t32 + t22 * t38;
-    let t147 = p.c4y * t0 * t3 * t5 - p.c4y * t0 * t2 * t4 + p.c4y * t1 * t2 * t5
-        + p.c4y * t1 * t3 * t4;
-    let t148 = t22 * t145 - t33 * t146;
-    let t149 = p.c4y * t0 * t2 * t5;
-    let t150 = p.c4y * t0 * t3 * t4;
-    let t151 = p.c4y * t1 * t2 * t4;
-    let t152 = p.c4y * t1 * t3 * t5;
-    let t153 = t152 - t149 - t150 - t151;
-    let t154 = p.o3x * t2 * t4;
-    let t155 = p.o3x * t3 * t5;
-    let t156 = p.o4x * t4;
-    let t157 = p.o4z * t5;
-    let t158 = t154 - t155 + t156 - t157;
-    let t159 = p.o3x * t2 * t5;
-    let t160 = p.o3x * t3 * t4;
-    let t161 = p.o4x * t5;
-    let t162 = p.o4z * t4;
-    let t163 = t159 + t160 + t161 + t162;
-    let t164 = p.c4z + t159 + t160 + t161 + t162;
-    let t165 = t155 - p.c4x - t154 - t156 + t157;
-    let t166 = t156 - t157;
-    let t167 = t161 + t162;
-    let t168 = p.c4z + t161 + t162;
-    let t169 = t157 - p.c4x - t156;
-    let t170 = p.i4xz * t33;
-    let t171 = t56 * t61 + t67 * t72;
-    let t172 = p.c5x + t51 * t61 + t66 * t72;
-    let t173 = p.c5z + t27 * t61 + t22 * t72;
-    let t174 = t67 * t173;
-    let t175 = t22 * t171;
-    let t176 = t174 - t175;
-    let t177 = t22 * t172 - t66 * t173;
-    let t178 = t66 * t171 - t67 * t172;
-    let t179 = p.o3x * t2 * t4 * t6;
-    let t180 = p.o3x * t3 * t5 * t6;
-    let t181 = p.o4x * t4 * t6;
-    let t182 = p.o4z * t5 * t6;
-    let t183 = p.o3x * t2 * t4 * t7;
-    let t184 = p.o3x * t3 * t5 * t7;
-    let t185 = p.o4x * t4 * t7;
-    let t186 = p.o4z * t5 * t7;
-    let t187 = p.o3x * t2 * t5 * t6;
-    let t188 = p.o3x * t3 * t4 * t6;
-    let t189 = p.o4x * t5 * t6;
-    let t190 = p.o4z * t4 * t6;
-    let t191 = p.c5z * t6;
-    let t192 = t187 + t188 + t189 + t190 + t191;
-    let t193 = p.o4x * t5 * t7;
-    let t194 = p.o4z * t4 * t7;
-    let t195 = p.c5z * t7;
-    let t196 = -p.o3x * t2 * t5 * t7 - p.o3x * t3 * t4 * t7 - t193 - t194 - t195;
-    let t197 = p.c5x * t6;
-    let t198 = t155 - p.o5x - t154 - t156 + t157 - t197;
-    let t199 = t189 + t190 + t191;
-    let t200 = -t193 - t194 - t195;
-    let t201 = t157 - p.o5x - t156 - t197;
-    let t202 = -p.o5x - t197;
-    let t203 = p.i5xy * t67;
-    let t204 = p.i5xx * t66 + t203 + p.i5xz * t22;
-    let t205 = p.i5xy * t66 + p.i5yy * t67 + p.i5yz * t22;
-    let t206 = p.i5xy * t6;
-    let t207 = p.i5xx * t7 + t206;
-    let t208 = p.i5xy * t7;
-    let t209 = t208 + p.i5yy * t6;
-    let t210 = p.o6x * t7 * t7;
-    let t211 = p.o6x * t6 * t7 * t8;
-    let t212 = t112 * t117;
-    let t213 = p.o6x * t6 * t7 * t9;
-    let t214 = t127 * t132;
-    let t215 = t212 - t213 + t214;
-    let t216 = p.c6x + t51 * t117 + t210 + t66 * t132;
-    let t217 = p.c6y + t103 * t117 + t211 + t126 * t132;
-    let t218 = p.c6z + t212 - t213 + t214;
-    let t219 = t126 * t218 - t127 * t217;
-    let t220 = t127 * t216;
-    let t221 = t220 - t66 * t218;
-    let t222 = t66 * t217 - t126 * t216;
-    let t223 = t82 * t85;
-    let t224 = t91 * t94;
-    let t225 = t223 - t213 + t224;
-    let t226 = p.c6x + t210 + t41 * t85 + t44 * t94;
-    let t227 = p.c6y + t211 + t77 * t85 + t90 * t94;
-    let t228 = p.c6z - t213 + t223 + t224;
-    let t229 = t6 * t8 * t228 + t6 * t9 * t227;
-    let t230 = t6 * t9 * t226;
-    let t231 = -t230 - t7 * t228;
-    let t232 = t6 * t8 * t226;
-    let t233 = t7 * t227 - t232;
-    let t234 = p.c6y * t6 * t9;
-    let t235 = p.c6z * t6 * t8;
-    let t236 = t189 + t190 + t234 + t235;
-    let t237 = p.o4x * t4 * t9;
-    let t238 = p.o4x * t5 * t7 * t8;
-    let t239 = p.o4z * t4 * t7 * t8;
-    let t240 = p.o4z * t5 * t9;
-    let t241 = p.o5x * t9;
-    let t242 = p.o6x * t6 * t9;
-    let t243 = p.c6x * t6 * t9;
-    let t244 = p.c6z * t7;
-    let t245 = t240 - t237 - t238 - t239 - t241 - t242 - t243 - t244;
-    let t246 = p.o4x * t4 * t8;
-    let t247 = p.o4x * t5 * t7 * t9;
-    let t248 = p.o4z * t4 * t7 * t9;
-    let t249 = p.o4z * t5 * t8;
-    let t250 = p.o5x * t8;
-    let t251 = p.o6x * t6 * t8;
-    let t252 = p.c6x * t6 * t8;
-    let t253 = p.c6y * t7;
-    let t254 = t247 - t246 + t248 + t249 - t250 - t251 - t252 + t253;
-    let t255 = t234 + t235;
-    let t256 = -t241 - t242 - t243 - t244;
-    let t257 = t253 - t250 - t251 - t252;
-    let t258 = p.c6z * t9 - p.c6y * t8;
-    let t259 = p.o6x * t8;
-    let t260 = p.c6x * t8;
-    let t261 = t259 + t260;
-    let t262 = -p.o6x * t9 - p.c6x * t9;
-    let t263 = p.i6xx * t66 + p.i6xy * t126 + p.i6xz * t127;
-    let t264 = p.i6yz * t127;
-    let t265 = p.i6xy * t66 + p.i6yy * t126 + t264;
-    let t266 = p.i6xz * t66 + p.i6yz * t126 + p.i6zz * t127;
-    let t267 = p.i6xx * t7 + p.i6xy * t6 * t8 - p.i6xz * t6 * t9;
-    let t268 = p.i6yz * t6 * t9;
-    let t269 = p.i6xy * t7 + p.i6yy * t6 * t8 - t268;
-    let t270 = p.i6yz * t6 * t8;
-    let t271 = p.i6xz * t7 + t270 - p.i6zz * t6 * t9;
-    let t272 = p.i6xy * t9 + p.i6xz * t8;
-    let t273 = p.i6yz * t8;
-    let t274 = p.i6yy * t9 + t273;
-    let t275 = p.i6yz * t9;
-    let t276 = t275 + p.i6zz * t8;
-    let t277 = p.c6y * t9 + p.c6z * t8;
-    let t278 = p.i6xy * t8;
-    let t279 = p.i6xz * t9;
-    let t280 = p.i6yy - p.i6zz + p.m6 * (p.c6z * p.c6z - p.c6y * p.c6y);
-    let t281 = p.i6yz - p.m6 * p.c6y * p.c6z;
-    let t282 = t278 - t279;
-    let t283 = t7 * t282;
-    let t284 = p.i6xx * t6;
-    let t285 = p.m2 * (p.c2x * t0 + p.c2z * t1) * (p.c2z * t0 - p.c2x * t1);
-    let t286 = t0 * (t133 - p.i2xx * t1);
-    let t287 = t1 * (-t134 - p.i2xx * t0);
-    let t288 = t1 * (p.i2zz * t0 - t134);
-    let t289 = t0 * (-t133 - p.i2zz * t1);
-    let t290 = t137 + t138;
-    let t291 = t135 * t290;
-    let t292 = p.c3x * t1 * t2;
-    let t293 = p.c3x * t0 * t3;
-    let t294 = p.c3z * t1 * t3;
-    let t295 = p.c3z * t0 * t2;
-    let t296 = t135 * t139;
-    let t297 = p.m3
-        * (2.0 * t291 + 2.0 * t136 * (t295 - t15 - t292 - t293 - t294) + 2.0 * t296);
-    let t298 = t11 - t10;
-    let t299 = (p.i3xx * t14 + p.i3xz * t12) * t298;
-    let t300 = t14 * (t142 + p.i3xx * t298);
-    let t301 = t14 * (t142 + p.i3zz * t12);
-    let t302 = t12 * (p.i3xz * t298 + p.i3zz * t14);
-    let t303 = t149 + t150 + t151 - t152;
-    let t304 = t147 * t303;
-    let t305 = t33 * t145;
-    let t306 = t32 * t33;
-    let t307 = t36 - t15 - t34 - t35 - t37;
-    let t308 = t19 - t18 + t20 + t21;
-    let t309 = t38 * t308;
-    let t310 = t29 - t13 - t28 - t30 - t31;
-    let t311 = t146 * t308;
-    let t312 = t147 * t153;
-    let t313 = p.m4
-        * (2.0 * t304
-            + 2.0 * t148
-                * (t305 + t22 * (t306 + t22 * t307 + t309 + t33 * t310) - t311
-                    - t33 * (t143 + t144 + t27 * t307 + t22 * t310)) + 2.0 * t312);
-    let t314 = (p.i4xx * t33 + p.i4xz * t22) * t308;
-    let t315 = t33 * (t170 + p.i4xx * t308);
-    let t316 = t33 * (t170 + p.i4zz * t22);
-    let t317 = t22 * (p.i4xz * t308 + p.i4zz * t33);
-    let t318 = t52 - t53 - t54 - t55;
-    let t319 = t173 * t318;
-    let t320 = t22 * t61;
-    let t321 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
-    let t322 = t33 * t72;
-    let t323 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
-    let t324 = t320 + t27 * t321 + t322 + t22 * t323;
-    let t325 = t33 * t171;
-    let t326 = t61 * t67;
-    let t327 = t72 * t318;
-    let t328 = t326 + t56 * t321 + t327 + t67 * t323;
-    let t329 = t319 + t67 * t324 - t325 - t22 * t328;
-    let t330 = t33 * t172;
-    let t331 = t61 * t66;
-    let t332 = t48 - t47 + t49 + t50;
-    let t333 = t72 * t332;
-    let t334 = t331 + t51 * t321 + t333 + t66 * t323;
-    let t335 = t173 * t332;
-    let t336 = t330 + t22 * t334 - t335 - t66 * t324;
-    let t337 = t171 * t332;
-    let t338 = t172 * t318;
-    let t339 = t337 + t66 * t328 - t338 - t67 * t334;
-    let t340 = p.m5 * (2.0 * t176 * t329 + 2.0 * t177 * t336 + 2.0 * t178 * t339);
-    let t341 = t204 * t332;
-    let t342 = t66 * (p.i5xx * t332 + p.i5xy * t318 + p.i5xz * t33);
-    let t343 = t205 * t318;
-    let t344 = t67 * (p.i5xy * t332 + p.i5yy * t318 + p.i5yz * t33);
-    let t345 = t33 * (p.i5xz * t66 + p.i5yz * t67 + p.i5zz * t22);
-    let t346 = p.i5xz * t332;
-    let t347 = p.i5yz * t318;
-    let t348 = p.i5zz * t33;
-    let t349 = t22 * (t346 + t347 + t348);
-    let t350 = t95 - t96 - t97 - t98 - t99 - t100 - t101 + t102;
-    let t351 = t218 * t350;
-    let t352 = t117 * t127;
-    let t353 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130
-        + t131;
-    let t354 = t107 - t104 - t105 - t106 - t108 + t109 + t110 + t111;
-    let t355 = t132 * t354;
-    let t356 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115
-        + t116;
-    let t357 = t352 + t112 * t353 + t355 + t127 * t356;
-    let t358 = t217 * t354;
-    let t359 = t117 * t126;
-    let t360 = t132 * t350;
-    let t361 = t359 + t103 * t353 + t360 + t126 * t356;
-    let t362 = t351 + t126 * t357 - t358 - t127 * t361;
-    let t363 = t216 * t354;
-    let t364 = t66 * t117;
-    let t365 = t132 * t332;
-    let t366 = t364 + t51 * t353 + t365 + t66 * t356;
-    let t367 = t218 * t332;
-    let t368 = t363 + t127 * t366 - t367 - t66 * t357;
-    let t369 = t217 * t332;
-    let t370 = t216 * t350;
-    let t371 = t369 + t66 * t361 - t370 - t126 * t366;
-    let t372 = p.m6 * (2.0 * t219 * t362 + 2.0 * t221 * t368 + 2.0 * t222 * t371);
-    let t373 = t263 * t332;
-    let t374 = p.i6xx * t332;
-    let t375 = p.i6xy * t350;
-    let t376 = p.i6xz * t354;
-    let t377 = t66 * (t374 + t375 + t376);
-    let t378 = t265 * t350;
-    let t379 = t126 * (p.i6xy * t332 + p.i6yy * t350 + p.i6yz * t354);
-    let t380 = t266 * t354;
-    let t381 = t127 * (p.i6xz * t332 + p.i6yz * t350 + p.i6zz * t354);
-    let t382 = p.m3
-        * (2.0 * t291 + 2.0 * t296 + 2.0 * t136 * (t295 - t292 - t293 - t294));
-    let t383 = t36 - t34 - t35 - t37;
-    let t384 = t29 - t28 - t30 - t31;
-    let t385 = p.m4
-        * (2.0 * t304 + 2.0 * t312
-            + 2.0 * t148
-                * (t305 - t311 + t22 * (t306 + t309 + t22 * t383 + t33 * t384)
-                    - t33 * (t143 + t144 + t27 * t383 + t22 * t384)));
-    let t386 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
-    let t387 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
-    let t388 = t320 + t322 + t27 * t386 + t22 * t387;
-    let t389 = t326 + t327 + t56 * t386 + t67 * t387;
-    let t390 = t319 - t325 + t67 * t388 - t22 * t389;
-    let t391 = t331 + t333 + t51 * t386 + t66 * t387;
-    let t392 = t330 - t335 + t22 * t391 - t66 * t388;
-    let t393 = t337 - t338 + t66 * t389 - t67 * t391;
-    let t394 = p.m5 * (2.0 * t176 * t390 + 2.0 * t177 * t392 + 2.0 * t178 * t393);
-    let t395 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130 + t131;
-    let t396 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115 + t116;
-    let t397 = t352 + t355 + t112 * t395 + t127 * t396;
-    let t398 = t359 + t360 + t103 * t395 + t126 * t396;
-    let t399 = t351 - t358 + t126 * t397 - t127 * t398;
-    let t400 = t364 + t365 + t51 * t395 + t66 * t396;
-    let t401 = t363 - t367 + t127 * t400 - t66 * t397;
-    let t402 = t369 - t370 + t66 * t398 - t126 * t400;
-    let t403 = p.m6 * (2.0 * t219 * t399 + 2.0 * t221 * t401 + 2.0 * t222 * t402);
-    let t404 = p.m4
-        * (2.0 * t304 + 2.0 * t312
-            + 2.0 * t148 * (t305 - t311 + t22 * (t306 + t309) - t33 * (t143 + t144)));
-    let t405 = t71 - t68 - t69 - t70;
-    let t406 = t58 - t57 + t59 + t60;
-    let t407 = t320 + t322 + t27 * t405 + t22 * t406;
-    let t408 = t326 + t327 + t56 * t405 + t67 * t406;
-    let t409 = t319 - t325 + t67 * t407 - t22 * t408;
-    let t410 = t331 + t333 + t51 * t405 + t66 * t406;
-    let t411 = t330 - t335 + t22 * t410 - t66 * t407;
-    let t412 = t337 - t338 + t66 * t408 - t67 * t410;
-    let t413 = p.m5 * (2.0 * t176 * t409 + 2.0 * t177 * t411 + 2.0 * t178 * t412);
-    let t414 = t71 - t68 - t69 - t70 - t128 - t129 - t130 + t131;
-    let t415 = t58 - t57 + t59 + t60 - t113 + t114 + t115 + t116;
-    let t416 = t352 + t355 + t112 * t414 + t127 * t415;
-    let t417 = t359 + t360 + t103 * t414 + t126 * t415;
-    let t418 = t351 - t358 + t126 * t416 - t127 * t417;
-    let t419 = t364 + t365 + t51 * t414 + t66 * t415;
-    let t420 = t363 - t367 + t127 * t419 - t66 * t416;
-    let t421 = t369 - t370 + t66 * t417 - t126 * t419;
-    let t422 = p.m6 * (2.0 * t219 * t418 + 2.0 * t221 * t420 + 2.0 * t222 * t421);
-    let t423 = t62 + t63 + t64 - t65;
-    let t424 = t61 * t332 + t72 * t423;
-    let t425 = t173 * t423 - t22 * t424;
-    let t426 = t175 - t174;
-    let t427 = t66 * t424 - t172 * t423;
-    let t428 = p.m5 * (2.0 * t176 * t425 + 2.0 * t177 * t426 + 2.0 * t178 * t427);
-    let t429 = t67 * t204;
-    let t430 = t66 * (p.i5xx * t67 + p.i5xy * t423);
-    let t431 = t205 * t423;
-    let t432 = t67 * (t203 + p.i5yy * t423);
-    let t433 = p.i5xz * t67;
-    let t434 = p.i5yz * t423;
-    let t435 = t22 * (t433 + t434);
-    let t436 = t0 * t2 * t5 * t6 * t8 + t0 * t3 * t4 * t6 * t8 + t1 * t2 * t4 * t6 * t8
-        - t1 * t3 * t5 * t6 * t8;
-    let t437 = p.o6x * t0 * t3 * t5 * t7 - p.o6x * t0 * t2 * t4 * t7
-        + p.o6x * t1 * t2 * t5 * t7 + p.o6x * t1 * t3 * t4 * t7;
-    let t438 = p.o6x * t7 * t7 * t9;
-    let t439 = p.o6x * t6 * t6 * t9;
-    let t440 = t1 * t3 * t5 * t6 * t9 - t0 * t2 * t5 * t6 * t9 - t0 * t3 * t4 * t6 * t9
-        - t1 * t2 * t4 * t6 * t9;
-    let t441 = p.o6x * t0 * t2 * t5 * t7 + p.o6x * t0 * t3 * t4 * t7
-        + p.o6x * t1 * t2 * t4 * t7 - p.o6x * t1 * t3 * t5 * t7;
-    let t442 = t117
-        * (t0 * t2 * t4 * t6 * t9 - t0 * t3 * t5 * t6 * t9 - t1 * t2 * t5 * t6 * t9
-            - t1 * t3 * t4 * t6 * t9) + t112 * t437 + t438 - t439 + t132 * t440
-        + t127 * t441;
-    let t443 = p.o6x * t7 * t7 * t8;
-    let t444 = p.o6x * t6 * t6 * t8;
-    let t445 = t117
-        * (t0 * t3 * t5 * t6 * t8 - t0 * t2 * t4 * t6 * t8 + t1 * t2 * t5 * t6 * t8
-            + t1 * t3 * t4 * t6 * t8) + t103 * t437 - t443 + t444 + t132 * t436
-        + t126 * t441;
-    let t446 = t218 * t436 + t126 * t442 - t217 * t440 - t127 * t445;
-    let t447 = p.o6x * t6 * t7;
-    let t448 = t56 * t117 + t51 * t437 + 2.0 * t447 + t67 * t132 + t66 * t441;
-    let t449 = t216 * t440 + t127 * t448 - t67 * t218 - t66 * t442;
-    let t450 = t67 * t217 + t66 * t445 - t216 * t436 - t126 * t448;
-    let t451 = p.m6 * (2.0 * t219 * t446 + 2.0 * t221 * t449 + 2.0 * t222 * t450);
-    let t452 = t67 * t263;
-    let t453 = p.i6xx * t67;
-    let t454 = p.i6xy * t436;
-    let t455 = p.i6xz * t440;
-    let t456 = t66 * (t453 + t454 + t455);
-    let t457 = t265 * t436;
-    let t458 = t126 * (p.i6xy * t67 + p.i6yy * t436 + p.i6yz * t440);
-    let t459 = t266 * t440;
-    let t460 = t127 * (p.i6xz * t67 + p.i6yz * t436 + p.i6zz * t440);
-    let t461 = t121 - t118 - t119 - t120 - t122 + t123 + t124 + t125;
-    let t462 = t117 * t350 - t211 + t132 * t461;
-    let t463 = t127 * t218 + t126 * t462 - t217 * t461 - t127 * t215;
-    let t464 = t216 * t461 - t66 * t462;
-    let t465 = t66 * t215 - t220;
-    let t466 = p.m6 * (2.0 * t219 * t463 + 2.0 * t221 * t464 + 2.0 * t222 * t465);
-    let t467 = p.i6xy * t127;
-    let t468 = p.i6xz * t461;
-    let t469 = t66 * (t467 + t468);
-    let t470 = t127 * t265;
-    let t471 = t126 * (p.i6yy * t127 + p.i6yz * t461);
-    let t472 = t266 * t461;
-    let t473 = t127 * (t264 + p.i6zz * t461);
-    let t474 = p.i3xy * t298;
-    let t475 = p.i3yz * t14;
-    let t476 = t140 * t290;
-    let t477 = t135 * t141;
-    let t478 = p.i4xy * t308;
-    let t479 = p.i4yz * t33;
-    let t480 = t164 * t303;
-    let t481 = t147 * t165;
-    let t482 = t207 * t332;
-    let t483 = t209 * t318;
-    let t484 = t33 * (p.i5xz * t7 + p.i5yz * t6);
-    let t485 = t267 * t332;
-    let t486 = t269 * t350;
-    let t487 = t271 * t354;
-    let t488 = p.m3 * (t476 + t477 + p.o3x * t2 * t135 + p.o3x * t3 * t139);
-    let t489 = t154 - t155;
-    let t490 = t159 + t160;
-    let t491 = p.m4 * (t480 + t481 + t147 * t489 + t153 * t490);
-    let t492 = t179 - t180;
-    let t493 = t184 - t183;
-    let t494 = p.m5
-        * (t192 * t390 + t176 * t492 + t196 * t392 + t177 * t493 + t198 * t393
-            + t178 * t490);
-    let t495 = t85 * t91;
-    let t496 = t94 * (t81 - t78 - t79 - t80);
-    let t497 = t43 - t16 - t17 - t42 - t83 + t84;
-    let t498 = t495 + t82 * t94 + t496 + t91 * t497;
-    let t499 = t85 * t90;
-    let t500 = t73 - t74 - t75 - t76;
-    let t501 = t94 * t500;
-    let t502 = t499 + t77 * t94 + t501 + t90 * t497;
-    let t503 = t6 * t8 * t498 + t6 * t9 * t502;
-    let t504 = t44 * t85;
-    let t505 = t94 * (t40 - t39);
-    let t506 = t504 + t41 * t94 + t505 + t44 * t497;
-    let t507 = -t6 * t9 * t506 - t7 * t498;
-    let t508 = t7 * t502 - t6 * t8 * t506;
-    let t509 = p.m6
-        * (t229 * t399 + t219 * t503 + t231 * t401 + t221 * t507 + t233 * t402
-            + t222 * t508);
-    let t510 = p.m4 * (t480 + t481 + t147 * t158 + t153 * t163);
-    let t511 = t179 - t180 + t181 - t182;
-    let t512 = t184 - t183 - t185 + t186;
-    let t513 = p.m5
-        * (t192 * t409 + t176 * t511 + t196 * t411 + t177 * t512 + t198 * t412
-            + t163 * t178);
-    let t514 = -t45 - t46 - t92 - t93;
-    let t515 = t43 - t42 - t83 + t84;
-    let t516 = t495 + t496 + t82 * t514 + t91 * t515;
-    let t517 = t499 + t501 + t77 * t514 + t90 * t515;
-    let t518 = t6 * t8 * t516 + t6 * t9 * t517;
-    let t519 = t504 + t505 + t41 * t514 + t44 * t515;
-    let t520 = -t6 * t9 * t519 - t7 * t516;
-    let t521 = t7 * t517 - t6 * t8 * t519;
-    let t522 = p.m6
-        * (t229 * t418 + t219 * t518 + t231 * t420 + t221 * t520 + t233 * t421
-            + t222 * t521);
-    let t523 = -t187 - t188 - t189 - t190 - t191;
-    let t524 = p.c5x * t7 * t178;
-    let t525 = p.m5
-        * (t192 * t425 + t176 * t196 + t196 * t426 + t177 * t523 + t198 * t427 + t524);
-    let t526 = t67 * t207;
-    let t527 = p.i5xx * t6 - t208;
-    let t528 = t66 * t527;
-    let t529 = t209 * t423;
-    let t530 = t206 - p.i5yy * t7;
-    let t531 = t67 * t530;
-    let t532 = p.i5xz * t6;
-    let t533 = p.i5yz * t7;
-    let t534 = t22 * (t532 - t533);
-    let t535 = p.o6x * t3 * t5 * t7 - p.o6x * t2 * t4 * t7;
-    let t536 = p.o6x * t2 * t5 * t7 + p.o6x * t3 * t4 * t7;
-    let t537 = t438 - t439 + t85 * (t2 * t4 * t6 * t9 - t3 * t5 * t6 * t9) + t82 * t535
-        + t94 * (-t2 * t5 * t6 * t9 - t3 * t4 * t6 * t9) + t91 * t536;
-    let t538 = t444 - t443 + t85 * (t3 * t5 * t6 * t8 - t2 * t4 * t6 * t8) + t77 * t535
-        + t94 * (t2 * t5 * t6 * t8 + t3 * t4 * t6 * t8) + t90 * t536;
-    let t539 = t6 * t8 * t537 - t7 * t8 * t228 - t7 * t9 * t227 + t6 * t9 * t538;
-    let t540 = 2.0 * t447 + (t3 * t5 * t7 - t2 * t4 * t7) * t85 + t41 * t535
-        + (t3 * t4 * t7 + t2 * t5 * t7) * t94 + t44 * t536;
-    let t541 = t7 * t9 * t226 - t6 * t9 * t540 - t6 * t228 - t7 * t537;
-    let t542 = t6 * t227 + t7 * t538 + t7 * t8 * t226 - t6 * t8 * t540;
-    let t543 = p.m6
-        * (t229 * t446 + t219 * t539 + t231 * t449 + t221 * t541 + t233 * t450
-            + t222 * t542);
-    let t544 = t67 * t267;
-    let t545 = p.i6xy * t7 * t8;
-    let t546 = p.i6xz * t7 * t9;
-    let t547 = t284 - t545 + t546;
-    let t548 = t66 * t547;
-    let t549 = t269 * t436;
-    let t550 = p.i6xy * t6 - p.i6yy * t7 * t8 + p.i6yz * t7 * t9;
-    let t551 = t126 * t550;
-    let t552 = t271 * t440;
-    let t553 = p.i6xz * t6 - p.i6yz * t7 * t8 + p.i6zz * t7 * t9;
-    let t554 = t127 * t553;
-    let t555 = t85 * t500 - t211 + t94 * (t89 - t86 - t87 - t88);
-    let t556 = t6 * t8 * t555 - t6 * t9 * t228 + t6 * t8 * t227 + t6 * t9 * t225;
-    let t557 = -t232 - t7 * t555;
-    let t558 = t230 + t7 * t225;
-    let t559 = p.m6
-        * (t229 * t463 + t219 * t556 + t231 * t464 + t221 * t557 + t233 * t465
-            + t222 * t558);
-    let t560 = p.i6xy * t6 * t9;
-    let t561 = p.i6xz * t6 * t8;
-    let t562 = -t560 - t561;
-    let t563 = t66 * t562;
-    let t564 = t127 * t269;
-    let t565 = -t270 - p.i6yy * t6 * t9;
-    let t566 = t126 * t565;
-    let t567 = t271 * t461;
-    let t568 = -t268 - p.i6zz * t6 * t8;
-    let t569 = t127 * t568;
-    let t570 = p.m3 * (p.c3z * t290 - p.c3x * t135);
-    let t571 = t168 * t303;
-    let t572 = t147 * t169;
-    let t573 = p.m4 * (t571 + t572);
-    let t574 = p.m5 * (t199 * t329 + t200 * t336 + t201 * t339);
-    let t575 = p.m6 * (t236 * t362 + t245 * t368 + t254 * t371);
-    let t576 = p.m4 * (t571 + t572 + t147 * t166 + t153 * t167);
-    let t577 = t181 - t182;
-    let t578 = t186 - t185;
-    let t579 = p.m5
-        * (t199 * t409 + t176 * t577 + t200 * t411 + t177 * t578 + t201 * t412
-            + t167 * t178);
-    let t580 = p.o4x * t5 * t9 - p.o4x * t4 * t7 * t8 + p.o4z * t4 * t9
-        + p.o4z * t5 * t7 * t8;
-    let t581 = p.o4x * t4 * t7 * t9 + p.o4x * t5 * t8 + p.o4z * t4 * t8
-        - p.o4z * t5 * t7 * t9;
-    let t582 = p.m6
-        * (t236 * t418 + t219 * t577 + t245 * t420 + t221 * t580 + t254 * t421
-            + t222 * t581);
-    let t583 = -t189 - t190 - t191;
-    let t584 = p.m5
-        * (t524 + t199 * t425 + t176 * t200 + t200 * t426 + t177 * t583 + t201 * t427);
-    let t585 = p.c6y * t7 * t9;
-    let t586 = p.c6z * t7 * t8;
-    let t587 = -t193 - t194 - t585 - t586;
-    let t588 = p.o6x * t7 * t9;
-    let t589 = p.c6x * t7 * t9;
-    let t590 = p.c6z * t6;
-    let t591 = t588 - p.o4x * t5 * t6 * t8 - p.o4z * t4 * t6 * t8 + t589 - t590;
-    let t592 = p.o6x * t7 * t8;
-    let t593 = p.c6x * t7 * t8;
-    let t594 = p.c6y * t6;
-    let t595 = p.o4x * t5 * t6 * t9 + p.o4z * t4 * t6 * t9 + t592 + t593 + t594;
-    let t596 = p.m6
-        * (t236 * t446 + t219 * t587 + t245 * t449 + t221 * t591 + t254 * t450
-            + t222 * t595);
-    let t597 = p.c6y * t6 * t8 - p.c6z * t6 * t9;
-    let t598 = t219 * t597;
-    let t599 = t247 - t246 + t248 + t249 - t250 - t251 - t252;
-    let t600 = t237 + t238 + t239 - t240 + t241 + t242 + t243;
-    let t601 = p.m6
-        * (t236 * t463 + t598 + t245 * t464 + t221 * t599 + t254 * t465 + t222 * t600);
-    let t602 = p.m4 * (p.c4z * t303 - p.c4x * t147);
-    let t603 = p.m5 * (p.c5z * t6 * t329 - p.c5z * t7 * t336 + t202 * t339);
-    let t604 = p.m6 * (t255 * t362 + t256 * t368 + t257 * t371);
-    let t605 = p.m5 * (p.c5z * t6 * t390 - p.c5z * t7 * t392 + t202 * t393);
-    let t606 = p.m6 * (t255 * t399 + t256 * t401 + t257 * t402);
-    let t607 = p.m5
-        * (t524 - p.c5z * t7 * t176 + p.c5z * t6 * t425 - p.c5z * t6 * t177
-            - p.c5z * t7 * t426 + t202 * t427);
-    let t608 = -t585 - t586;
-    let t609 = t588 + t589 - t590;
-    let t610 = t592 + t593 + t594;
-    let t611 = p.m6
-        * (t255 * t446 + t219 * t608 + t256 * t449 + t221 * t609 + t257 * t450
-            + t222 * t610);
-    let t612 = -t250 - t251 - t252;
-    let t613 = t241 + t242 + t243;
-    let t614 = p.m6
-        * (t598 + t255 * t463 + t256 * t464 + t221 * t612 + t257 * t465 + t222 * t613);
-    let t615 = p.m5 * p.c5x * t336;
-    let t616 = p.m6 * (t258 * t362 + t261 * t368 + t262 * t371);
-    let t617 = t272 * t332;
-    let t618 = t274 * t350;
-    let t619 = t276 * t354;
-    let t620 = p.m5 * p.c5x * t392;
-    let t621 = p.m6 * (t258 * t399 + t261 * t401 + t262 * t402);
-    let t622 = p.m5 * p.c5x * t411;
-    let t623 = p.m6 * (t258 * t418 + t261 * t420 + t262 * t421);
-    let t624 = -t259 - t260;
-    let t625 = p.m6
-        * (t258 * t463 + t219 * t277 + t261 * t464 + t221 * t262 + t262 * t465
-            + t222 * t624);
-    let t626 = t66 * t282;
-    let t627 = t127 * t274;
-    let t628 = p.i6yy * t8 - t275;
-    let t629 = t126 * t628;
-    let t630 = t276 * t461;
-    let t631 = t273 - p.i6zz * t9;
-    let t632 = t127 * t631;
-    let t633 = p.m6 * (p.c6y * t371 - p.c6z * t368);
-    let t634 = p.m6 * (p.c6y * t402 - p.c6z * t401);
-    let t635 = p.m6 * (p.c6y * t421 - p.c6z * t420);
-    let t636 = p.m6 * (p.c6y * t450 - p.c6z * t449);
-    let t637 = p.m3 * (2.0 * p.o3x * t2 * t140 + 2.0 * p.o3x * t3 * t141);
-    let t638 = p.m4 * (2.0 * t164 * t489 + 2.0 * t165 * t490);
-    let t639 = p.m5 * (2.0 * t192 * t492 + 2.0 * t196 * t493 + 2.0 * t198 * t490);
-    let t640 = p.m6 * (2.0 * t229 * t503 + 2.0 * t231 * t507 + 2.0 * t233 * t508);
-    let t641 = p.m4 * (2.0 * t158 * t164 + 2.0 * t163 * t165);
-    let t642 = p.m5 * (2.0 * t192 * t511 + 2.0 * t196 * t512 + 2.0 * t163 * t198);
-    let t643 = p.m6 * (2.0 * t229 * t518 + 2.0 * t231 * t520 + 2.0 * t233 * t521);
-    let t644 = p.c5x * t7 * t198;
-    let t645 = p.m5 * (2.0 * t192 * t196 + 2.0 * t196 * t523 + 2.0 * t644);
-    let t646 = t6 * t207;
-    let t647 = t7 * t527;
-    let t648 = t7 * t209;
-    let t649 = t6 * t530;
-    let t650 = p.m6 * (2.0 * t229 * t539 + 2.0 * t231 * t541 + 2.0 * t233 * t542);
-    let t651 = t6 * t267;
-    let t652 = t7 * t547;
-    let t653 = t7 * t8 * t269;
-    let t654 = t6 * t8 * t550;
-    let t655 = t7 * t9 * t271;
-    let t656 = t6 * t9 * t553;
-    let t657 = p.m6 * (2.0 * t229 * t556 + 2.0 * t231 * t557 + 2.0 * t233 * t558);
-    let t658 = t7 * t562;
-    let t659 = t6 * t9 * t269;
-    let t660 = t6 * t8 * t565;
-    let t661 = t6 * t8 * t271;
-    let t662 = t6 * t9 * t568;
-    let t663 = p.m4 * (t158 * t168 + t164 * t166 + t163 * t169 + t165 * t167);
-    let t664 = p.m5
-        * (t199 * t511 + t192 * t577 + t200 * t512 + t196 * t578 + t163 * t201
-            + t167 * t198);
-    let t665 = p.m6
-        * (t236 * t518 + t229 * t577 + t245 * t520 + t231 * t580 + t254 * t521
-            + t233 * t581);
-    let t666 = p.c5x * t7 * t201;
-    let t667 = p.m5
-        * (t644 + t196 * t199 + t192 * t200 + t200 * t523 + t196 * t583 + t666);
-    let t668 = p.m6
-        * (t236 * t539 + t229 * t587 + t245 * t541 + t231 * t591 + t254 * t542
-            + t233 * t595);
-    let t669 = t229 * t597;
-    let t670 = p.m6
-        * (t236 * t556 + t669 + t245 * t557 + t231 * t599 + t254 * t558 + t233 * t600);
-    let t671 = p.m4 * (p.c4z * t489 - p.c4x * t490);
-    let t672 = p.m5 * (p.c5z * t6 * t492 - p.c5z * t7 * t493 + t202 * t490);
-    let t673 = p.m6 * (t255 * t503 + t256 * t507 + t257 * t508);
-    let t674 = p.c5x * t7 * t202;
-    let t675 = p.m5 * (t644 - p.c5z * t7 * t192 - p.c5z * t7 * t523 + t674);
-    let t676 = p.m6
-        * (t255 * t539 + t229 * t608 + t256 * t541 + t231 * t609 + t257 * t542
-            + t233 * t610);
-    let t677 = p.m6
-        * (t669 + t255 * t556 + t256 * t557 + t231 * t612 + t257 * t558 + t233 * t613);
-    let t678 = p.m5 * p.c5x * t493;
-    let t679 = p.m6 * (t258 * t503 + t261 * t507 + t262 * t508);
-    let t680 = p.m5 * p.c5x * t512;
-    let t681 = p.m6 * (t258 * t518 + t261 * t520 + t262 * t521);
-    let t682 = t6 * t272;
-    let t683 = t7 * t8 * t274;
-    let t684 = t7 * t9 * t276;
-    let t685 = p.m6
-        * (t258 * t556 + t229 * t277 + t261 * t557 + t231 * t262 + t262 * t558
-            + t233 * t624);
-    let t686 = t6 * t9 * t274;
-    let t687 = t6 * t8 * t628;
-    let t688 = t6 * t8 * t276;
-    let t689 = t6 * t9 * t631;
-    let t690 = p.m6 * (p.c6y * t508 - p.c6z * t507);
-    let t691 = p.m6 * (p.c6y * t521 - p.c6z * t520);
-    let t692 = p.m6 * (p.c6y * t542 - p.c6z * t541);
-    let t693 = p.m4 * (2.0 * t166 * t168 + 2.0 * t167 * t169);
-    let t694 = p.m5 * (2.0 * t199 * t577 + 2.0 * t200 * t578 + 2.0 * t167 * t201);
-    let t695 = p.m6 * (2.0 * t236 * t577 + 2.0 * t245 * t580 + 2.0 * t254 * t581);
-    let t696 = p.m5 * (2.0 * t666 + 2.0 * t199 * t200 + 2.0 * t200 * t583);
-    let t697 = p.m6 * (2.0 * t236 * t587 + 2.0 * t245 * t591 + 2.0 * t254 * t595);
-    let t698 = t236 * t597;
-    let t699 = p.m6 * (2.0 * t698 + 2.0 * t245 * t599 + 2.0 * t254 * t600);
-    let t700 = p.m5 * (t666 + t674 - p.c5z * t7 * t199 - p.c5z * t7 * t583);
-    let t701 = p.m6
-        * (t255 * t587 + t236 * t608 + t256 * t591 + t245 * t609 + t257 * t595
-            + t254 * t610);
-    let t702 = t255 * t597;
-    let t703 = p.m6
-        * (t698 + t702 + t256 * t599 + t245 * t612 + t257 * t600 + t254 * t613);
-    let t704 = p.m5 * p.c5x * t578;
-    let t705 = p.m6 * (t258 * t577 + t261 * t580 + t262 * t581);
-    let t706 = t258 * t597;
-    let t707 = p.m6
-        * (t706 + t236 * t277 + t261 * t599 + t245 * t262 + t262 * t600 + t254 * t624);
-    let t708 = p.m6 * (p.c6y * t581 - p.c6z * t580);
-    let t709 = p.m6 * (p.c6y * t595 - p.c6z * t591);
-    let t710 = p.m5 * p.c5x * t7 * t202;
-    let t711 = p.m6 * (2.0 * t255 * t608 + 2.0 * t256 * t609 + 2.0 * t257 * t610);
-    let t712 = p.m6 * (2.0 * t702 + 2.0 * t256 * t612 + 2.0 * t257 * t613);
-    let t713 = p.m6
-        * (t706 + t255 * t277 + t261 * t612 + t256 * t262 + t262 * t613 + t257 * t624);
-    let t714 = p.o6x * p.m6 * p.c6y * t7 * t8;
-    let t715 = p.o6x * p.m6 * p.c6z * t7 * t9;
-    let t716 = p.m6 * p.c6x * p.c6y * t7 * t8;
-    let t717 = p.m6 * p.c6x * p.c6z * t7 * t9;
-    let t718 = p.m6 * p.c6y * p.c6y * t6;
-    let t719 = p.m6 * p.c6z * p.c6z * t6;
-    let t720 = t8 * (t9 * t280 + 2.0 * t8 * t281);
-    let t721 = t9 * (t8 * t280 - 2.0 * t9 * t281);
-    let t722 = t285 - 0.5 * t286 - 0.5 * t287 - 0.5 * t288 + 0.5 * t289 + 0.5 * t297
-        + 0.5 * t299 + 0.5 * t300 + 0.5 * t301 + 0.5 * t302 + 0.5 * t313 + 0.5 * t314
-        + 0.5 * t315 + 0.5 * t316 + 0.5 * t317 + 0.5 * t340 + 0.5 * t341 + 0.5 * t342
-        + 0.5 * t343 + 0.5 * t344 + 0.5 * t345 + 0.5 * t349 + 0.5 * t372 + 0.5 * t373
-        + 0.5 * t377 + 0.5 * t378 + 0.5 * t379 + 0.5 * t380 + 0.5 * t381;
-    let t723 = 0.5 * t299 + 0.5 * t300 + 0.5 * t301 + 0.5 * t302 + 0.5 * t314
-        + 0.5 * t315 + 0.5 * t316 + 0.5 * t317 + 0.5 * t341 + 0.5 * t342 + 0.5 * t343
-        + 0.5 * t344 + 0.5 * t345 + 0.5 * t349 + 0.5 * t373 + 0.5 * t377 + 0.5 * t378
-        + 0.5 * t379 + 0.5 * t380 + 0.5 * t381 + 0.5 * t382 + 0.5 * t385 + 0.5 * t394
-        + 0.5 * t403;
-    let t724 = 0.5 * t314 + 0.5 * t315 + 0.5 * t316 + 0.5 * t317 + 0.5 * t341
-        + 0.5 * t342 + 0.5 * t343 + 0.5 * t344 + 0.5 * t345 + 0.5 * t349 + 0.5 * t373
-        + 0.5 * t377 + 0.5 * t378 + 0.5 * t379 + 0.5 * t380 + 0.5 * t381 + 0.5 * t404
-        + 0.5 * t413 + 0.5 * t422;
-    let t725 = 0.5 * t428 + 0.5 * t429 + 0.5 * t430 + 0.5 * t431 + 0.5 * t432
-        + 0.5 * t435 + 0.5 * t451 + 0.5 * t452 + 0.5 * t456 + 0.5 * t457 + 0.5 * t458
-        + 0.5 * t459 + 0.5 * t460;
-    let t726 = 0.5 * t466 + 0.5 * t469 + 0.5 * t470 + 0.5 * t471 + 0.5 * t472
-        + 0.5 * t473;
-    let t727 = t474 + t475 + t478 + t479 + t482 + t483 + t484 + t485 + t486 + t487
-        + 0.5 * t488 + 0.5 * t491 + 0.5 * t494 + 0.5 * t509 + 0.5 * t570 + 0.5 * t573
-        + 0.5 * t574 + 0.5 * t575;
-    let t728 = t478 + t479 + t482 + t483 + t484 + t485 + t486 + t487 + 0.5 * t510
-        + 0.5 * t513 + 0.5 * t522 + 0.5 * t602 + 0.5 * t603 + 0.5 * t604;
-    let t729 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 + 0.5 * t525 + 0.5 * t526
-        + 0.5 * t528 + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t543 + 0.5 * t544
-        + 0.5 * t548 + 0.5 * t549 + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 + 0.5 * t615
-        + 0.5 * t616 + 0.5 * t617 + 0.5 * t618 + 0.5 * t619;
-    let t730 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 + 0.5 * t559 + 0.5 * t563
-        + 0.5 * t564 + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t633;
-    let t731 = t478 + t479 + t482 + t483 + t484 + t485 + t486 + t487 + 0.5 * t576
-        + 0.5 * t579 + 0.5 * t582 + 0.5 * t602 + 0.5 * t605 + 0.5 * t606;
-    let t732 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 + 0.5 * t526 + 0.5 * t528
-        + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t544 + 0.5 * t548 + 0.5 * t549
-        + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 + 0.5 * t584 + 0.5 * t596 + 0.5 * t617
-        + 0.5 * t618 + 0.5 * t619 + 0.5 * t620 + 0.5 * t621;
-    let t733 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 + 0.5 * t563 + 0.5 * t564
-        + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t601 + 0.5 * t634;
-    let t734 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 + 0.5 * t526 + 0.5 * t528
-        + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t544 + 0.5 * t548 + 0.5 * t549
-        + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 + 0.5 * t607 + 0.5 * t611 + 0.5 * t617
-        + 0.5 * t618 + 0.5 * t619 + 0.5 * t622 + 0.5 * t623;
-    let t735 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 + 0.5 * t563 + 0.5 * t564
-        + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t614 + 0.5 * t635;
-    let t736 = 0.5 * t453 + 0.5 * t454 + 0.5 * t455 + 0.5 * t625 + 0.5 * t626
-        + 0.5 * t627 + 0.5 * t629 + 0.5 * t630 + 0.5 * t632 + 0.5 * t636;
-    let t737 = 0.5 * t488 + 0.5 * t491 + 0.5 * t494 + 0.5 * t509 - 0.5 * t570
-        - 0.5 * t573 - 0.5 * t574 - 0.5 * t575;
-    let t738 = 0.5 * t510 + 0.5 * t513 + 0.5 * t522 - 0.5 * t602 - 0.5 * t603
-        - 0.5 * t604;
-    let t739 = 0.5 * t525 - 0.5 * t346 - 0.5 * t347 - 0.5 * t348 + 0.5 * t526
-        + 0.5 * t528 + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t543 + 0.5 * t544
-        + 0.5 * t548 + 0.5 * t549 + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 - 0.5 * t615
-        - 0.5 * t616 - 0.5 * t617 - 0.5 * t618 - 0.5 * t619;
-    let t740 = 0.5 * t559 - 0.5 * t374 - 0.5 * t375 - 0.5 * t376 + 0.5 * t563
-        + 0.5 * t564 + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 - 0.5 * t633;
-    let t741 = 0.5 * t637 + 0.5 * t638 + 0.5 * t639 + 0.5 * t640;
-    let t742 = 0.5 * t641 + 0.5 * t642 + 0.5 * t643;
-    let t743 = 0.5 * t645 + 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649
-        + 0.5 * t650 + 0.5 * t651 + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655
-        - 0.5 * t656;
-    let t744 = 0.5 * t657 + 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661
-        - 0.5 * t662;
-    let t745 = 0.5 * t663 + 0.5 * t664 + 0.5 * t665 + 0.5 * t671 + 0.5 * t672
-        + 0.5 * t673;
-    let t746 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
-        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t667
-        + 0.5 * t668 + 0.5 * t678 + 0.5 * t679;
-    let t747 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
-        + 0.5 * t670 + 0.5 * t690;
-    let t748 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
-        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t675
-        + 0.5 * t676 + 0.5 * t680 + 0.5 * t681;
-    let t749 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
-        + 0.5 * t677 + 0.5 * t691;
-    let t750 = 0.5 * t283 + 0.5 * t284 - 0.5 * t545 + 0.5 * t546 + 0.5 * t685
-        - 0.5 * t686 + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 + 0.5 * t692;
-    let t751 = 0.5 * t570 - 0.5 * t488 - 0.5 * t491 - 0.5 * t494 - 0.5 * t509
-        + 0.5 * t573 + 0.5 * t574 + 0.5 * t575;
-    let t752 = 0.5 * t576 + 0.5 * t579 + 0.5 * t582 - 0.5 * t602 - 0.5 * t605
-        - 0.5 * t606;
-    let t753 = 0.5 * t526 - 0.5 * t346 - 0.5 * t347 - 0.5 * t348 + 0.5 * t528
-        + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t544 + 0.5 * t548 + 0.5 * t549
-        + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 + 0.5 * t584 + 0.5 * t596 - 0.5 * t617
-        - 0.5 * t618 - 0.5 * t619 - 0.5 * t620 - 0.5 * t621;
-    let t754 = 0.5 * t563 - 0.5 * t374 - 0.5 * t375 - 0.5 * t376 + 0.5 * t564
-        + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t601 - 0.5 * t634;
-    let t755 = 0.5 * t663 + 0.5 * t664 + 0.5 * t665 - 0.5 * t671 - 0.5 * t672
-        - 0.5 * t673;
-    let t756 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
-        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t667
-        + 0.5 * t668 - 0.5 * t678 - 0.5 * t679;
-    let t757 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
-        + 0.5 * t670 - 0.5 * t690;
-    let t758 = 0.5 * t693 + 0.5 * t694 + 0.5 * t695;
-    let t759 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
-        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t696
-        + 0.5 * t697;
-    let t760 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
-        + 0.5 * t699;
-    let t761 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
-        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t700
-        + 0.5 * t701 + 0.5 * t704 + 0.5 * t705;
-    let t762 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
-        + 0.5 * t703 + 0.5 * t708;
-    let t763 = 0.5 * t283 + 0.5 * t284 - 0.5 * t545 + 0.5 * t546 - 0.5 * t686
-        + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 + 0.5 * t707 + 0.5 * t709;
-    let t764 = 0.5 * t602 - 0.5 * t510 - 0.5 * t513 - 0.5 * t522 + 0.5 * t603
-        + 0.5 * t604;
-    let t765 = 0.5 * t602 - 0.5 * t576 - 0.5 * t579 - 0.5 * t582 + 0.5 * t605
-        + 0.5 * t606;
-    let t766 = 0.5 * t526 - 0.5 * t346 - 0.5 * t347 - 0.5 * t348 + 0.5 * t528
-        + 0.5 * t529 + 0.5 * t531 + 0.5 * t534 + 0.5 * t544 + 0.5 * t548 + 0.5 * t549
-        + 0.5 * t551 + 0.5 * t552 + 0.5 * t554 + 0.5 * t607 + 0.5 * t611 - 0.5 * t617
-        - 0.5 * t618 - 0.5 * t619 - 0.5 * t622 - 0.5 * t623;
-    let t767 = 0.5 * t563 - 0.5 * t374 - 0.5 * t375 - 0.5 * t376 + 0.5 * t564
-        + 0.5 * t566 + 0.5 * t567 + 0.5 * t569 + 0.5 * t614 - 0.5 * t635;
-    let t768 = 0.5 * t671 - 0.5 * t663 - 0.5 * t664 - 0.5 * t665 + 0.5 * t672
-        + 0.5 * t673;
-    let t769 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
-        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t675
-        + 0.5 * t676 - 0.5 * t680 - 0.5 * t681;
-    let t770 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
-        + 0.5 * t677 - 0.5 * t691;
-    let t771 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
-        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + 0.5 * t700
-        + 0.5 * t701 - 0.5 * t704 - 0.5 * t705;
-    let t772 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
-        + 0.5 * t703 - 0.5 * t708;
-    let t773 = 0.5 * t646 + 0.5 * t647 - 0.5 * t648 + 0.5 * t649 + 0.5 * t651
-        + 0.5 * t652 - 0.5 * t653 + 0.5 * t654 + 0.5 * t655 - 0.5 * t656 + t710
-        + 0.5 * t711;
-    let t774 = 0.5 * t658 - 0.5 * t659 + 0.5 * t660 - 0.5 * t661 - 0.5 * t662
-        + 0.5 * t712;
-    let t775 = 0.5 * t283 + 0.5 * t284 - 0.5 * t545 + 0.5 * t546 - 0.5 * t686
-        + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 + 0.5 * t713 + 0.5 * t714 - 0.5 * t715
-        + 0.5 * t716 - 0.5 * t717 + 0.5 * t718 + 0.5 * t719;
-    let t776 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 - 0.5 * t525 - 0.5 * t526
-        - 0.5 * t528 - 0.5 * t529 - 0.5 * t531 - 0.5 * t534 - 0.5 * t543 - 0.5 * t544
-        - 0.5 * t548 - 0.5 * t549 - 0.5 * t551 - 0.5 * t552 - 0.5 * t554 + 0.5 * t615
-        + 0.5 * t616 + 0.5 * t617 + 0.5 * t618 + 0.5 * t619;
-    let t777 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 - 0.5 * t526 - 0.5 * t528
-        - 0.5 * t529 - 0.5 * t531 - 0.5 * t534 - 0.5 * t544 - 0.5 * t548 - 0.5 * t549
-        - 0.5 * t551 - 0.5 * t552 - 0.5 * t554 - 0.5 * t584 - 0.5 * t596 + 0.5 * t617
-        + 0.5 * t618 + 0.5 * t619 + 0.5 * t620 + 0.5 * t621;
-    let t778 = 0.5 * t346 + 0.5 * t347 + 0.5 * t348 - 0.5 * t526 - 0.5 * t528
-        - 0.5 * t529 - 0.5 * t531 - 0.5 * t534 - 0.5 * t544 - 0.5 * t548 - 0.5 * t549
-        - 0.5 * t551 - 0.5 * t552 - 0.5 * t554 - 0.5 * t607 - 0.5 * t611 + 0.5 * t617
-        + 0.5 * t618 + 0.5 * t619 + 0.5 * t622 + 0.5 * t623;
-    let t779 = 0.5 * t625 - 0.5 * t453 - 0.5 * t454 - 0.5 * t455 + 0.5 * t626
-        + 0.5 * t627 + 0.5 * t629 + 0.5 * t630 + 0.5 * t632 - 0.5 * t636;
-    let t780 = 0.5 * t648 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649 - 0.5 * t651
-        - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656 - 0.5 * t667
-        - 0.5 * t668 + 0.5 * t678 + 0.5 * t679;
-    let t781 = 0.5 * t648 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649 - 0.5 * t651
-        - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656 - 0.5 * t675
-        - 0.5 * t676 + 0.5 * t680 + 0.5 * t681;
-    let t782 = 0.5 * t283 - 0.5 * t284 + 0.5 * t545 - 0.5 * t546 + 0.5 * t685
-        - 0.5 * t686 + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 - 0.5 * t692;
-    let t783 = 0.5 * t648 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649 - 0.5 * t651
-        - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656 - 0.5 * t700
-        - 0.5 * t701 + 0.5 * t704 + 0.5 * t705;
-    let t784 = 0.5 * t283 - 0.5 * t284 + 0.5 * t545 - 0.5 * t546 - 0.5 * t686
-        + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 + 0.5 * t707 - 0.5 * t709;
-    let t785 = 0.5 * t283 - 0.5 * t284 + 0.5 * t545 - 0.5 * t546 - 0.5 * t686
-        + 0.5 * t687 - 0.5 * t688 - 0.5 * t689 + 0.5 * t713 - 0.5 * t714 + 0.5 * t715
-        - 0.5 * t716 + 0.5 * t717 - 0.5 * t718 - 0.5 * t719;
-    let t786 = 0.5 * t720 + 0.5 * t721;
-    let t787 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 - 0.5 * t559 - 0.5 * t563
-        - 0.5 * t564 - 0.5 * t566 - 0.5 * t567 - 0.5 * t569 + 0.5 * t633;
-    let t788 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 - 0.5 * t563 - 0.5 * t564
-        - 0.5 * t566 - 0.5 * t567 - 0.5 * t569 - 0.5 * t601 + 0.5 * t634;
-    let t789 = 0.5 * t374 + 0.5 * t375 + 0.5 * t376 - 0.5 * t563 - 0.5 * t564
-        - 0.5 * t566 - 0.5 * t567 - 0.5 * t569 - 0.5 * t614 + 0.5 * t635;
-    let t790 = 0.5 * t453 + 0.5 * t454 + 0.5 * t455 - 0.5 * t625 - 0.5 * t626
-        - 0.5 * t627 - 0.5 * t629 - 0.5 * t630 - 0.5 * t632 + 0.5 * t636;
-    let t791 = 0.5 * t659 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661 + 0.5 * t662
-        - 0.5 * t670 + 0.5 * t690;
-    let t792 = 0.5 * t659 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661 + 0.5 * t662
-        - 0.5 * t677 + 0.5 * t691;
-    let t793 = 0.5 * t284 - 0.5 * t283 - 0.5 * t545 + 0.5 * t546 - 0.5 * t685
-        + 0.5 * t686 - 0.5 * t687 + 0.5 * t688 + 0.5 * t689 + 0.5 * t692;
-    let t794 = 0.5 * t659 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661 + 0.5 * t662
-        - 0.5 * t703 + 0.5 * t708;
-    let t795 = 0.5 * t284 - 0.5 * t283 - 0.5 * t545 + 0.5 * t546 + 0.5 * t686
-        - 0.5 * t687 + 0.5 * t688 + 0.5 * t689 - 0.5 * t707 + 0.5 * t709;
-    let t796 = 0.5 * t284 - 0.5 * t283 - 0.5 * t545 + 0.5 * t546 + 0.5 * t686
-        - 0.5 * t687 + 0.5 * t688 + 0.5 * t689 - 0.5 * t713 + 0.5 * t714 - 0.5 * t715
-        + 0.5 * t716 - 0.5 * t717 + 0.5 * t718 + 0.5 * t719;
+    let t0 = q1.sin();
+    let t1 = q2.cos();
+    let t2 = q2.sin();
+    let t3 = q3.cos();
+    let t4 = q3.sin();
+    let t5 = q4.cos();
+    let t6 = q4.sin();
+    let t7 = q5.cos();
+    let t8 = q5.sin();
+    let t9 = q6.cos();
+    let t10 = q6.sin();
+    let t11 = q1.cos();
+    let t12 = -t0;
+    let t13 = t0;
+    let t14 = t1 * t11;
+    let t15 = t2 * t11;
+    let t16 = t1 * t13;
+    let t17 = t2 * t13;
+    let t18 = -t2;
+    let t19 = t1;
+    let t20 = p.o1z + p.o2z;
+    let t21 = t3 * t14 - t4 * t15;
+    let t22 = t4 * t14 + t3 * t15;
+    let t23 = p.o3x * t14;
+    let t24 = t3 * t16 - t4 * t17;
+    let t25 = t4 * t16 + t3 * t17;
+    let t26 = p.o3x * t16;
+    let t27 = t3 * t18 - t4 * t19;
+    let t28 = t4 * t18 + t3 * t19;
+    let t29 = t20 + p.o3x * t18;
+    let t30 = t5 * t21 - t6 * t22;
+    let t31 = t6 * t21 + t5 * t22;
+    let t32 = t23 + p.o4x * t21 + p.o4z * t22;
+    let t33 = t5 * t24 - t6 * t25;
+    let t34 = t6 * t24 + t5 * t25;
+    let t35 = t26 + p.o4x * t24 + p.o4z * t25;
+    let t36 = t5 * t27 - t6 * t28;
+    let t37 = t6 * t27 + t5 * t28;
+    let t38 = t29 + p.o4x * t27 + p.o4z * t28;
+    let t39 = t7 * t30 + t8 * t12;
+    let t40 = t7 * t12 - t8 * t30;
+    let t41 = t32 + p.o5x * t30;
+    let t42 = t7 * t33 + t8 * t11;
+    let t43 = t7 * t11 - t8 * t33;
+    let t44 = t35 + p.o5x * t33;
+    let t45 = t7 * t36;
+    let t46 = -t8 * t36;
+    let t47 = t38 + p.o5x * t36;
+    let t48 = t9 * t40 + t10 * t31;
+    let t49 = t9 * t31 - t10 * t40;
+    let t50 = t41 + p.o6x * t39;
+    let t51 = t9 * t43 + t10 * t34;
+    let t52 = t9 * t34 - t10 * t43;
+    let t53 = t44 + p.o6x * t42;
+    let t54 = t9 * t46 + t10 * t37;
+    let t55 = t9 * t37 - t10 * t46;
+    let t56 = t47 + p.o6x * t45;
+    let t57 = p.i6yy - p.i6zz + p.m6 * (p.c6z * p.c6z - p.c6y * p.c6y);
+    let t58 = p.i6yz - p.m6 * p.c6y * p.c6z;
+    let t59 = p.c1x * t11 + p.c1y * t12;
+    let t60 = p.c1x * t13 + p.c1y * t11;
+    let t61 = -t11 * t20;
+    let t62 = t12 * t20;
+    let t63 = dq2 * t12;
+    let t64 = dq2 * t11;
+    let t65 = dq2 * t61;
+    let t66 = dq2 * t62;
+    let t67 = -dq1 * t11;
+    let t68 = dq1 * t12;
+    let t69 = t11 * t63 - t12 * t64;
+    let t70 = -dq1 * t62;
+    let t71 = dq1 * t61;
+    let t72 = t62 * t63 - t61 * t64 + t11 * t65 - t12 * t66;
+    let t73 = p.c2x * t14 + p.c2y * t12 + p.c2z * t15;
+    let t74 = p.c2x * t16 + p.c2y * t11 + p.c2z * t17;
+    let t75 = t20 + p.c2x * t18 + p.c2z * t19;
+    let t76 = p.i2xx * t14 + p.i2xy * t12 + p.i2xz * t15;
+    let t77 = p.i2xy * t14 + p.i2yy * t12 + p.i2yz * t15;
+    let t78 = p.i2xz * t14 + p.i2yz * t12 + p.i2zz * t15;
+    let t79 = p.i2xx * t16 + p.i2xy * t11 + p.i2xz * t17;
+    let t80 = p.i2xz * t16 + p.i2yz * t11 + p.i2zz * t17;
+    let t81 = t14 * t76 + t12 * t77 + t15 * t78;
+    let t82 = t16 * t76 + t11 * t77 + t17 * t78;
+    let t83 = t18 * t76 + t19 * t78;
+    let t84 = t16 * t79 + t11 * (p.i2xy * t16 + p.i2yy * t11 + p.i2yz * t17) + t17 * t80;
+    let t85 = t18 * t79 + t19 * t80;
+    let t86 = t18 * (p.i2xx * t18 + p.i2xz * t19) + t19 * (p.i2xz * t18 + p.i2zz * t19);
+    let t87 = p.m2 * t73;
+    let t88 = p.m2 * t74;
+    let t89 = p.m2 * t75;
+    let t90 = p.m2 * (t73 * t73 + t74 * t74 + t75 * t75);
+    let t91 = t81 - t73 * t87 + t90;
+    let t92 = t82 - t74 * t87;
+    let t93 = t83 - t75 * t87;
+    let t94 = t84 + t90 - t74 * t88;
+    let t95 = t85 - t75 * t88;
+    let t96 = t86 + t90 - t75 * t89;
+    let t97 = t65 + t64 * t75 - dq1 * t74;
+    let t98 = t66 + dq1 * t73 - t63 * t75;
+    let t99 = t63 * t74 - t64 * t73;
+    let t100 = t64 * t83;
+    let t101 = dq1 * t82;
+    let t102 = t63 * t85;
+    let t103 = p.m2 * t97;
+    let t104 = p.m2 * t98;
+    let t105 = p.m2 * t99;
+    let t106 = p.m2 * (t73 * t97 + t74 * t98 + t75 * t99);
+    let t107 = -t11 * t29;
+    let t108 = t12 * t29;
+    let t109 = t11 * t23 - t12 * t26;
+    let t110 = t63 + dq3 * t12;
+    let t111 = t64 + dq3 * t11;
+    let t112 = t65 + dq3 * t107;
+    let t113 = t66 + dq3 * t108;
+    let t114 = dq3 * t109;
+    let t115 = t11 * t110 - t12 * t111;
+    let t116 = t109 * t111 - dq1 * t108 - t11 * t114;
+    let t117 = dq1 * t107 - t109 * t110 + t12 * t114;
+    let t118 = t108 * t110 - t107 * t111 + t11 * t112 - t12 * t113;
+    let t119 = t23 + p.c3x * t21 + p.c3y * t12 + p.c3z * t22;
+    let t120 = t26 + p.c3x * t24 + p.c3y * t11 + p.c3z * t25;
+    let t121 = t29 + p.c3x * t27 + p.c3z * t28;
+    let t122 = p.i3xx * t21 + p.i3xy * t12 + p.i3xz * t22;
+    let t123 = p.i3xy * t21 + p.i3yy * t12 + p.i3yz * t22;
+    let t124 = p.i3xz * t21 + p.i3yz * t12 + p.i3zz * t22;
+    let t125 = p.i3xx * t24 + p.i3xy * t11 + p.i3xz * t25;
+    let t126 = p.i3xz * t24 + p.i3yz * t11 + p.i3zz * t25;
+    let t127 = t21 * t122 + t12 * t123 + t22 * t124;
+    let t128 = t24 * t122 + t11 * t123 + t25 * t124;
+    let t129 = t27 * t122 + t28 * t124;
+    let t130 = t24 * t125 + t11 * (p.i3xy * t24 + p.i3yy * t11 + p.i3yz * t25)
+        + t25 * t126;
+    let t131 = t27 * t125 + t28 * t126;
+    let t132 = t27 * (p.i3xx * t27 + p.i3xz * t28) + t28 * (p.i3xz * t27 + p.i3zz * t28);
+    let t133 = p.m3 * t119;
+    let t134 = p.m3 * t120;
+    let t135 = p.m3 * t121;
+    let t136 = p.m3 * (t119 * t119 + t120 * t120 + t121 * t121);
+    let t137 = t127 - t119 * t133 + t136;
+    let t138 = t128 - t120 * t133;
+    let t139 = t129 - t121 * t133;
+    let t140 = t130 + t136 - t120 * t134;
+    let t141 = t131 - t121 * t134;
+    let t142 = t132 + t136 - t121 * t135;
+    let t143 = t112 + t111 * t121 - dq1 * t120;
+    let t144 = t113 + dq1 * t119 - t110 * t121;
+    let t145 = t114 + t110 * t120 - t111 * t119;
+    let t146 = t111 * t129;
+    let t147 = dq1 * t128;
+    let t148 = t110 * t131;
+    let t149 = p.m3 * t143;
+    let t150 = p.m3 * t144;
+    let t151 = p.m3 * t145;
+    let t152 = p.m3 * (t119 * t143 + t120 * t144 + t121 * t145);
+    let t153 = -t11 * t38;
+    let t154 = t12 * t38;
+    let t155 = t11 * t32 - t12 * t35;
+    let t156 = t110 + dq4 * t12;
+    let t157 = t111 + dq4 * t11;
+    let t158 = t112 + dq4 * t153;
+    let t159 = t113 + dq4 * t154;
+    let t160 = t114 + dq4 * t155;
+    let t161 = t11 * t156 - t12 * t157;
+    let t162 = t155 * t157 - dq1 * t154 - t11 * t160;
+    let t163 = dq1 * t153 - t155 * t156 + t12 * t160;
+    let t164 = t154 * t156 - t153 * t157 + t11 * t158 - t12 * t159;
+    let t165 = t32 + p.c4x * t30 + p.c4y * t12 + p.c4z * t31;
+    let t166 = t35 + p.c4x * t33 + p.c4y * t11 + p.c4z * t34;
+    let t167 = t38 + p.c4x * t36 + p.c4z * t37;
+    let t168 = p.i4xx * t30 + p.i4xy * t12 + p.i4xz * t31;
+    let t169 = p.i4xy * t30 + p.i4yy * t12 + p.i4yz * t31;
+    let t170 = p.i4xz * t30 + p.i4yz * t12 + p.i4zz * t31;
+    let t171 = p.i4xx * t33 + p.i4xy * t11 + p.i4xz * t34;
+    let t172 = p.i4xz * t33 + p.i4yz * t11 + p.i4zz * t34;
+    let t173 = t30 * t168 + t12 * t169 + t31 * t170;
+    let t174 = t33 * t168 + t11 * t169 + t34 * t170;
+    let t175 = t36 * t168 + t37 * t170;
+    let t176 = t33 * t171 + t11 * (p.i4xy * t33 + p.i4yy * t11 + p.i4yz * t34)
+        + t34 * t172;
+    let t177 = t36 * t171 + t37 * t172;
+    let t178 = t36 * (p.i4xx * t36 + p.i4xz * t37) + t37 * (p.i4xz * t36 + p.i4zz * t37);
+    let t179 = p.m4 * t165;
+    let t180 = p.m4 * t166;
+    let t181 = p.m4 * t167;
+    let t182 = p.m4 * (t165 * t165 + t166 * t166 + t167 * t167);
+    let t183 = t173 - t165 * t179 + t182;
+    let t184 = t174 - t166 * t179;
+    let t185 = t175 - t167 * t179;
+    let t186 = t176 + t182 - t166 * t180;
+    let t187 = t177 - t167 * t180;
+    let t188 = t178 + t182 - t167 * t181;
+    let t189 = t158 + t157 * t167 - dq1 * t166;
+    let t190 = t159 + dq1 * t165 - t156 * t167;
+    let t191 = t160 + t156 * t166 - t157 * t165;
+    let t192 = t157 * t175;
+    let t193 = dq1 * t174;
+    let t194 = t156 * t177;
+    let t195 = p.m4 * t189;
+    let t196 = p.m4 * t190;
+    let t197 = p.m4 * t191;
+    let t198 = p.m4 * (t165 * t189 + t166 * t190 + t167 * t191);
+    let t199 = t37 * t44 - t34 * t47;
+    let t200 = t31 * t47 - t37 * t41;
+    let t201 = t34 * t41 - t31 * t44;
+    let t202 = t156 + dq5 * t31;
+    let t203 = t157 + dq5 * t34;
+    let t204 = dq1 + dq5 * t37;
+    let t205 = t158 + dq5 * t199;
+    let t206 = t159 + dq5 * t200;
+    let t207 = t160 + dq5 * t201;
+    let t208 = t37 * t203 - t34 * t204;
+    let t209 = t31 * t204 - t37 * t202;
+    let t210 = t34 * t202 - t31 * t203;
+    let t211 = t201 * t203 - t200 * t204 + t37 * t206 - t34 * t207;
+    let t212 = t199 * t204 - t201 * t202 + t31 * t207 - t37 * t205;
+    let t213 = t200 * t202 - t199 * t203 + t34 * t205 - t31 * t206;
+    let t214 = t41 + p.c5x * t39 + p.c5z * t31;
+    let t215 = t44 + p.c5x * t42 + p.c5z * t34;
+    let t216 = t47 + p.c5x * t45 + p.c5z * t37;
+    let t217 = p.i5xx * t39 + p.i5xy * t40 + p.i5xz * t31;
+    let t218 = p.i5xy * t39 + p.i5yy * t40 + p.i5yz * t31;
+    let t219 = p.i5xz * t39 + p.i5yz * t40 + p.i5zz * t31;
+    let t220 = p.i5xx * t42 + p.i5xy * t43 + p.i5xz * t34;
+    let t221 = p.i5xy * t42 + p.i5yy * t43 + p.i5yz * t34;
+    let t222 = p.i5xz * t42 + p.i5yz * t43 + p.i5zz * t34;
+    let t223 = t39 * t217 + t40 * t218 + t31 * t219;
+    let t224 = t42 * t217 + t43 * t218 + t34 * t219;
+    let t225 = t45 * t217 + t46 * t218 + t37 * t219;
+    let t226 = t42 * t220 + t43 * t221 + t34 * t222;
+    let t227 = t45 * t220 + t46 * t221 + t37 * t222;
+    let t228 = t45 * (p.i5xx * t45 + p.i5xy * t46 + p.i5xz * t37)
+        + t46 * (p.i5xy * t45 + p.i5yy * t46 + p.i5yz * t37)
+        + t37 * (p.i5xz * t45 + p.i5yz * t46 + p.i5zz * t37);
+    let t229 = p.m5 * t214;
+    let t230 = p.m5 * t215;
+    let t231 = p.m5 * t216;
+    let t232 = p.m5 * (t214 * t214 + t215 * t215 + t216 * t216);
+    let t233 = t223 - t214 * t229 + t232;
+    let t234 = t224 - t215 * t229;
+    let t235 = t225 - t216 * t229;
+    let t236 = t226 + t232 - t215 * t230;
+    let t237 = t227 - t216 * t230;
+    let t238 = t228 + t232 - t216 * t231;
+    let t239 = t205 + t203 * t216 - t204 * t215;
+    let t240 = t206 + t204 * t214 - t202 * t216;
+    let t241 = t207 + t202 * t215 - t203 * t214;
+    let t242 = t203 * t225;
+    let t243 = t204 * t224;
+    let t244 = t202 * t227;
+    let t245 = p.m5 * t239;
+    let t246 = p.m5 * t240;
+    let t247 = p.m5 * t241;
+    let t248 = p.m5 * (t214 * t239 + t215 * t240 + t216 * t241);
+    let t249 = t45 * t53 - t42 * t56;
+    let t250 = t39 * t56 - t45 * t50;
+    let t251 = t42 * t50 - t39 * t53;
+    let t252 = t202 + dq6 * t39;
+    let t253 = t203 + dq6 * t42;
+    let t254 = t204 + dq6 * t45;
+    let t255 = t205 + dq6 * t249;
+    let t256 = t206 + dq6 * t250;
+    let t257 = t207 + dq6 * t251;
+    let t258 = t45 * t253 - t42 * t254;
+    let t259 = t39 * t254 - t45 * t252;
+    let t260 = t42 * t252 - t39 * t253;
+    let t261 = t251 * t253 - t250 * t254 + t45 * t256 - t42 * t257;
+    let t262 = t249 * t254 - t251 * t252 + t39 * t257 - t45 * t255;
+    let t263 = t250 * t252 - t249 * t253 + t42 * t255 - t39 * t256;
+    let t264 = t50 + p.c6x * t39 + p.c6y * t48 + p.c6z * t49;
+    let t265 = t53 + p.c6x * t42 + p.c6y * t51 + p.c6z * t52;
+    let t266 = t56 + p.c6x * t45 + p.c6y * t54 + p.c6z * t55;
+    let t267 = p.i6xx * t39 + p.i6xy * t48 + p.i6xz * t49;
+    let t268 = p.i6xy * t39 + p.i6yy * t48 + p.i6yz * t49;
+    let t269 = p.i6xz * t39 + p.i6yz * t48 + p.i6zz * t49;
+    let t270 = p.i6xx * t42 + p.i6xy * t51 + p.i6xz * t52;
+    let t271 = p.i6xy * t42 + p.i6yy * t51 + p.i6yz * t52;
+    let t272 = p.i6xz * t42 + p.i6yz * t51 + p.i6zz * t52;
+    let t273 = t39 * t267 + t48 * t268 + t49 * t269;
+    let t274 = t42 * t267 + t51 * t268 + t52 * t269;
+    let t275 = t45 * t267 + t54 * t268 + t55 * t269;
+    let t276 = t42 * t270 + t51 * t271 + t52 * t272;
+    let t277 = t45 * t270 + t54 * t271 + t55 * t272;
+    let t278 = t45 * (p.i6xx * t45 + p.i6xy * t54 + p.i6xz * t55)
+        + t54 * (p.i6xy * t45 + p.i6yy * t54 + p.i6yz * t55)
+        + t55 * (p.i6xz * t45 + p.i6yz * t54 + p.i6zz * t55);
+    let t279 = p.m6 * t264;
+    let t280 = p.m6 * t265;
+    let t281 = p.m6 * t266;
+    let t282 = p.m6 * (t264 * t264 + t265 * t265 + t266 * t266);
+    let t283 = t273 - t264 * t279 + t282;
+    let t284 = t274 - t265 * t279;
+    let t285 = t275 - t266 * t279;
+    let t286 = t276 + t282 - t265 * t280;
+    let t287 = t277 - t266 * t280;
+    let t288 = t278 + t282 - t266 * t281;
+    let t289 = t255 + t253 * t266 - t254 * t265;
+    let t290 = t256 + t254 * t264 - t252 * t266;
+    let t291 = t257 + t252 * t265 - t253 * t264;
+    let t292 = t253 * t275;
+    let t293 = t254 * t274;
+    let t294 = t252 * t277;
+    let t295 = p.m6 * t289;
+    let t296 = p.m6 * t290;
+    let t297 = p.m6 * t291;
+    let t298 = p.m6 * (t264 * t289 + t265 * t290 + t266 * t291);
+    let t299 = 2.0 * t292 - 2.0 * t293 + 2.0 * t298 - 2.0 * t264 * t295;
+    let t300 = t254 * t273 - t252 * t275 + t253 * t277 - t254 * t276 - t265 * t295
+        - t264 * t296;
+    let t301 = t252 * t274 - t253 * t273 + t253 * t278 - t254 * t277 - t266 * t295
+        - t264 * t297;
+    let t302 = 2.0 * t293 - 2.0 * t294 + 2.0 * t298 - 2.0 * t265 * t296;
+    let t303 = t252 * t276 - t253 * t274 + t254 * t275 - t252 * t278 - t266 * t296
+        - t265 * t297;
+    let t304 = 2.0 * t294 - 2.0 * t292 + 2.0 * t298 - 2.0 * t266 * t297;
+    let t305 = t252 * t283 + t253 * t284 + t254 * t285 + t257 * t280 - t256 * t281;
+    let t306 = t252 * t284 + t253 * t286 + t254 * t287 + t255 * t281 - t257 * t279;
+    let t307 = t252 * t285 + t253 * t287 + t254 * t288 + t256 * t279 - t255 * t280;
+    let t308 = p.m6 * t255 - t254 * t280 + t253 * t281;
+    let t309 = p.m6 * t256 - t252 * t281 + t254 * t279;
+    let t310 = p.m6 * t257 - t253 * t279 + t252 * t280;
+    let t311 = t39 * t283 + t42 * t284 + t45 * t285 + t251 * t280 - t250 * t281;
+    let t312 = t39 * t284 + t42 * t286 + t45 * t287 + t249 * t281 - t251 * t279;
+    let t313 = t39 * t285 + t42 * t287 + t45 * t288 + t250 * t279 - t249 * t280;
+    let t314 = p.m6 * t249 - t45 * t280 + t42 * t281;
+    let t315 = p.m6 * t250 - t39 * t281 + t45 * t279;
+    let t316 = p.m6 * t251 - t42 * t279 + t39 * t280;
+    let t317 = t39 * t299;
+    let t318 = t42 * t300;
+    let t319 = t45 * t301;
+    let t320 = t39 * t300;
+    let t321 = t42 * t302;
+    let t322 = t45 * t303;
+    let t323 = t39 * t301;
+    let t324 = t42 * t303;
+    let t325 = t45 * t304;
+    let t326 = t251 * t296;
+    let t327 = t250 * t297;
+    let t328 = t249 * t297;
+    let t329 = t251 * t295;
+    let t330 = t250 * t295;
+    let t331 = t249 * t296;
+    let t332 = t45 * t296;
+    let t333 = t42 * t297;
+    let t334 = t39 * t297;
+    let t335 = t45 * t295;
+    let t336 = t42 * t295;
+    let t337 = t39 * t296;
+    let t338 = t42 * t307;
+    let t339 = t45 * t306;
+    let t340 = t45 * t305;
+    let t341 = t39 * t307;
+    let t342 = t39 * t306;
+    let t343 = t42 * t305;
+    let t344 = t250 * t310;
+    let t345 = t251 * t309;
+    let t346 = t251 * t308;
+    let t347 = t249 * t310;
+    let t348 = t249 * t309;
+    let t349 = t250 * t308;
+    let t350 = t42 * t310;
+    let t351 = t45 * t309;
+    let t352 = t45 * t308;
+    let t353 = t39 * t310;
+    let t354 = t39 * t309;
+    let t355 = t42 * t308;
+    let t356 = t258 * t283 + t259 * t284 + t260 * t285 + t263 * t280 - t262 * t281
+        + 0.5 * t317 + 0.5 * t318 + 0.5 * t319 + 0.5 * t326 - 0.5 * t327 + 0.5 * t338
+        - 0.5 * t339 + 0.5 * t344 - 0.5 * t345;
+    let t357 = t258 * t284 + t259 * t286 + t260 * t287 + t261 * t281 - t263 * t279
+        + 0.5 * t320 + 0.5 * t321 + 0.5 * t322 + 0.5 * t328 - 0.5 * t329 + 0.5 * t340
+        - 0.5 * t341 + 0.5 * t346 - 0.5 * t347;
+    let t358 = t258 * t285 + t259 * t287 + t260 * t288 + t262 * t279 - t261 * t280
+        + 0.5 * t323 + 0.5 * t324 + 0.5 * t325 + 0.5 * t330 - 0.5 * t331 + 0.5 * t342
+        - 0.5 * t343 + 0.5 * t348 - 0.5 * t349;
+    let t359 = p.m6 * t261 - t260 * t280 + t259 * t281 - 0.5 * t332 + 0.5 * t333
+        + 0.5 * t350 - 0.5 * t351;
+    let t360 = p.m6 * t262 - t258 * t281 + t260 * t279 - 0.5 * t334 + 0.5 * t335
+        + 0.5 * t352 - 0.5 * t353;
+    let t361 = p.m6 * t263 - t259 * t279 + t258 * t280 - 0.5 * t336 + 0.5 * t337
+        + 0.5 * t354 - 0.5 * t355;
+    let t362 = 0.5 * t317 + 0.5 * t318 + 0.5 * t319 + 0.5 * t326 - 0.5 * t327
+        - 0.5 * t338 + 0.5 * t339 - 0.5 * t344 + 0.5 * t345;
+    let t363 = 0.5 * t320 + 0.5 * t321 + 0.5 * t322 + 0.5 * t328 - 0.5 * t329
+        - 0.5 * t340 + 0.5 * t341 - 0.5 * t346 + 0.5 * t347;
+    let t364 = 0.5 * t323 + 0.5 * t324 + 0.5 * t325 + 0.5 * t330 - 0.5 * t331
+        - 0.5 * t342 + 0.5 * t343 - 0.5 * t348 + 0.5 * t349;
+    let t365 = 0.5 * t333 - 0.5 * t332 - 0.5 * t350 + 0.5 * t351;
+    let t366 = 0.5 * t335 - 0.5 * t334 - 0.5 * t352 + 0.5 * t353;
+    let t367 = 0.5 * t337 - 0.5 * t336 - 0.5 * t354 + 0.5 * t355;
+    let t368 = p.m5 + p.m6;
+    let t369 = t229 + t279;
+    let t370 = t230 + t280;
+    let t371 = t231 + t281;
+    let t372 = t233 + t283;
+    let t373 = t234 + t284;
+    let t374 = t235 + t285;
+    let t375 = t236 + t286;
+    let t376 = t237 + t287;
+    let t377 = t238 + t288;
+    let t378 = t245 + t295;
+    let t379 = t246 + t296;
+    let t380 = t247 + t297;
+    let t381 = (2.0 * t242 - 2.0 * t243 + 2.0 * t248 - 2.0 * t214 * t245) + t299;
+    let t382 = (t204 * t223 - t202 * t225 + t203 * t227 - t204 * t226 - t215 * t245
+        - t214 * t246) + t300;
+    let t383 = (t202 * t224 - t203 * t223 + t203 * t228 - t204 * t227 - t216 * t245
+        - t214 * t247) + t301;
+    let t384 = (2.0 * t243 - 2.0 * t244 + 2.0 * t248 - 2.0 * t215 * t246) + t302;
+    let t385 = (t202 * t226 - t203 * t224 + t204 * t225 - t202 * t228 - t216 * t246
+        - t215 * t247) + t303;
+    let t386 = (2.0 * t244 - 2.0 * t242 + 2.0 * t248 - 2.0 * t216 * t247) + t304;
+    let t387 = (t202 * t233 + t203 * t234 + t204 * t235 + t207 * t230 - t206 * t231)
+        + t305;
+    let t388 = (t202 * t234 + t203 * t236 + t204 * t237 + t205 * t231 - t207 * t229)
+        + t306;
+    let t389 = (t202 * t235 + t203 * t237 + t204 * t238 + t206 * t229 - t205 * t230)
+        + t307;
+    let t390 = (p.m5 * t205 - t204 * t230 + t203 * t231) + t308;
+    let t391 = (p.m5 * t206 - t202 * t231 + t204 * t229) + t309;
+    let t392 = (p.m5 * t207 - t203 * t229 + t202 * t230) + t310;
+    let t393 = t31 * t374 + t34 * t376 + t37 * t377 + t200 * t369 - t199 * t370;
+    let t394 = t199 * t368 - t37 * t370 + t34 * t371;
+    let t395 = t200 * t368 - t31 * t371 + t37 * t369;
+    let t396 = t201 * t368 - t34 * t369 + t31 * t370;
+    let t397 = t31 * t381;
+    let t398 = t34 * t382;
+    let t399 = t37 * t383;
+    let t400 = t31 * t382;
+    let t401 = t34 * t384;
+    let t402 = t37 * t385;
+    let t403 = t31 * t383;
+    let t404 = t34 * t385;
+    let t405 = t37 * t386;
+    let t406 = t201 * t379;
+    let t407 = t200 * t380;
+    let t408 = t199 * t380;
+    let t409 = t201 * t378;
+    let t410 = t200 * t378;
+    let t411 = t199 * t379;
+    let t412 = t37 * t379;
+    let t413 = t34 * t380;
+    let t414 = t31 * t380;
+    let t415 = t37 * t378;
+    let t416 = t34 * t378;
+    let t417 = t31 * t379;
+    let t418 = t34 * t389;
+    let t419 = t37 * t388;
+    let t420 = t37 * t387;
+    let t421 = t31 * t389;
+    let t422 = t31 * t388;
+    let t423 = t34 * t387;
+    let t424 = t200 * t392;
+    let t425 = t201 * t391;
+    let t426 = t201 * t390;
+    let t427 = t199 * t392;
+    let t428 = t199 * t391;
+    let t429 = t200 * t390;
+    let t430 = t34 * t392;
+    let t431 = t37 * t391;
+    let t432 = t37 * t390;
+    let t433 = t31 * t392;
+    let t434 = t31 * t391;
+    let t435 = t34 * t390;
+    let t436 = t211 * t368 - t210 * t370 + t209 * t371 - 0.5 * t412 + 0.5 * t413
+        + 0.5 * t430 - 0.5 * t431;
+    let t437 = t212 * t368 - t208 * t371 + t210 * t369 - 0.5 * t414 + 0.5 * t415
+        + 0.5 * t432 - 0.5 * t433;
+    let t438 = t213 * t368 - t209 * t369 + t208 * t370 - 0.5 * t416 + 0.5 * t417
+        + 0.5 * t434 - 0.5 * t435;
+    let t439 = 0.5 * t413 - 0.5 * t412 - 0.5 * t430 + 0.5 * t431;
+    let t440 = 0.5 * t415 - 0.5 * t414 - 0.5 * t432 + 0.5 * t433;
+    let t441 = 0.5 * t417 - 0.5 * t416 - 0.5 * t434 + 0.5 * t435;
+    let t442 = p.m4 + t368;
+    let t443 = t179 + t369;
+    let t444 = t180 + t370;
+    let t445 = t181 + t371;
+    let t446 = t183 + t372;
+    let t447 = t184 + t373;
+    let t448 = t185 + t374;
+    let t449 = t186 + t375;
+    let t450 = t187 + t376;
+    let t451 = t188 + t377;
+    let t452 = t195 + t378;
+    let t453 = t196 + t379;
+    let t454 = t197 + t380;
+    let t455 = (2.0 * t192 - 2.0 * t193 + 2.0 * t198 - 2.0 * t165 * t195) + t381;
+    let t456 = (dq1 * t173 - t156 * t175 + t157 * t177 - dq1 * t176 - t166 * t195
+        - t165 * t196) + t382;
+    let t457 = (t156 * t174 - t157 * t173 + t157 * t178 - dq1 * t177 - t167 * t195
+        - t165 * t197) + t383;
+    let t458 = (2.0 * t193 - 2.0 * t194 + 2.0 * t198 - 2.0 * t166 * t196) + t384;
+    let t459 = (t156 * t176 - t157 * t174 + dq1 * t175 - t156 * t178 - t167 * t196
+        - t166 * t197) + t385;
+    let t460 = (t156 * t183 + t157 * t184 + dq1 * t185 + t160 * t180 - t159 * t181)
+        + t387;
+    let t461 = (t156 * t184 + t157 * t186 + dq1 * t187 + t158 * t181 - t160 * t179)
+        + t388;
+    let t462 = (t156 * t185 + t157 * t187 + dq1 * t188 + t159 * t179 - t158 * t180)
+        + t389;
+    let t463 = (p.m4 * t158 - dq1 * t180 + t157 * t181) + t390;
+    let t464 = (p.m4 * t159 - t156 * t181 + dq1 * t179) + t391;
+    let t465 = (p.m4 * t160 - t157 * t179 + t156 * t180) + t392;
+    let t466 = t12 * t448 + t11 * t450 + t154 * t443 - t153 * t444;
+    let t467 = t153 * t442 + t11 * t445;
+    let t468 = t154 * t442 - t12 * t445;
+    let t469 = t155 * t442 - t11 * t443 + t12 * t444;
+    let t470 = t12 * t455;
+    let t471 = t11 * t456;
+    let t472 = t12 * t456;
+    let t473 = t11 * t458;
+    let t474 = t12 * t457;
+    let t475 = t11 * t459;
+    let t476 = t155 * t453;
+    let t477 = t154 * t454;
+    let t478 = t153 * t454;
+    let t479 = t155 * t452;
+    let t480 = t154 * t452;
+    let t481 = t153 * t453;
+    let t482 = t11 * t454;
+    let t483 = t12 * t454;
+    let t484 = t11 * t452;
+    let t485 = t12 * t453;
+    let t486 = t11 * t462;
+    let t487 = t12 * t462;
+    let t488 = t12 * t461;
+    let t489 = t11 * t460;
+    let t490 = t154 * t465;
+    let t491 = t155 * t464;
+    let t492 = t155 * t463;
+    let t493 = t153 * t465;
+    let t494 = t153 * t464;
+    let t495 = t154 * t463;
+    let t496 = t11 * t465;
+    let t497 = t12 * t465;
+    let t498 = t12 * t464;
+    let t499 = t11 * t463;
+    let t500 = t162 * t442 - t161 * t444 + t68 * t445 + 0.5 * t482 + 0.5 * t496;
+    let t501 = t163 * t442 - t67 * t445 + t161 * t443 - 0.5 * t483 - 0.5 * t497;
+    let t502 = 0.5 * t482 - 0.5 * t496;
+    let t503 = 0.5 * t497 - 0.5 * t483;
+    let t504 = 0.5 * t485 - 0.5 * t484 - 0.5 * t498 + 0.5 * t499;
+    let t505 = p.m3 + t442;
+    let t506 = t133 + t443;
+    let t507 = t134 + t444;
+    let t508 = t135 + t445;
+    let t509 = t137 + t446;
+    let t510 = t138 + t447;
+    let t511 = t139 + t448;
+    let t512 = t140 + t449;
+    let t513 = t141 + t450;
+    let t514 = t142 + t451;
+    let t515 = t149 + t452;
+    let t516 = t150 + t453;
+    let t517 = t151 + t454;
+    let t518 = (2.0 * t146 - 2.0 * t147 + 2.0 * t152 - 2.0 * t119 * t149) + t455;
+    let t519 = (dq1 * t127 - t110 * t129 + t111 * t131 - dq1 * t130 - t120 * t149
+        - t119 * t150) + t456;
+    let t520 = (t110 * t128 - t111 * t127 + t111 * t132 - dq1 * t131 - t121 * t149
+        - t119 * t151) + t457;
+    let t521 = (2.0 * t147 - 2.0 * t148 + 2.0 * t152 - 2.0 * t120 * t150) + t458;
+    let t522 = (t110 * t130 - t111 * t128 + dq1 * t129 - t110 * t132 - t121 * t150
+        - t120 * t151) + t459;
+    let t523 = (t110 * t137 + t111 * t138 + dq1 * t139 + t114 * t134 - t113 * t135)
+        + t460;
+    let t524 = (t110 * t138 + t111 * t140 + dq1 * t141 + t112 * t135 - t114 * t133)
+        + t461;
+    let t525 = (t110 * t139 + t111 * t141 + dq1 * t142 + t113 * t133 - t112 * t134)
+        + t462;
+    let t526 = (p.m3 * t112 - dq1 * t134 + t111 * t135) + t463;
+    let t527 = (p.m3 * t113 - t110 * t135 + dq1 * t133) + t464;
+    let t528 = (p.m3 * t114 - t111 * t133 + t110 * t134) + t465;
+    let t529 = t12 * t511 + t11 * t513 + t108 * t506 - t107 * t507;
+    let t530 = t107 * t505 + t11 * t508;
+    let t531 = t108 * t505 - t12 * t508;
+    let t532 = t109 * t505 - t11 * t506 + t12 * t507;
+    let t533 = t12 * t518;
+    let t534 = t11 * t519;
+    let t535 = t12 * t519;
+    let t536 = t11 * t521;
+    let t537 = t12 * t520;
+    let t538 = t11 * t522;
+    let t539 = t109 * t516;
+    let t540 = t108 * t517;
+    let t541 = t107 * t517;
+    let t542 = t109 * t515;
+    let t543 = t108 * t515;
+    let t544 = t107 * t516;
+    let t545 = t11 * t517;
+    let t546 = t12 * t517;
+    let t547 = t11 * t525;
+    let t548 = t12 * t525;
+    let t549 = t12 * t524;
+    let t550 = t11 * t523;
+    let t551 = t108 * t528;
+    let t552 = t109 * t527;
+    let t553 = t109 * t526;
+    let t554 = t107 * t528;
+    let t555 = t107 * t527;
+    let t556 = t108 * t526;
+    let t557 = t11 * t528;
+    let t558 = t12 * t528;
+    let t559 = 0.5 * t545 - 0.5 * t557;
+    let t560 = 0.5 * t558 - 0.5 * t546;
+    let t561 = p.m2 + t505;
+    let t562 = t87 + t506;
+    let t563 = t88 + t507;
+    let t564 = t89 + t508;
+    let t565 = t92 + t510;
+    let t566 = t93 + t511;
+    let t567 = t95 + t513;
+    let t568 = t105 + t517;
+    let t569 = (dq1 * t81 - t63 * t83 + t64 * t85 - dq1 * t84 - t74 * t103 - t73 * t104)
+        + t519;
+    let t570 = (t63 * t93 + t64 * t95 + dq1 * t96 + t66 * t87 - t65 * t88) + t525;
+    let t571 = (t63 * t88 - t64 * t87) + t528;
+    let t572 = t12
+        * ((t63 * t82 - t64 * t81 + t64 * t86 - dq1 * t85 - t75 * t103 - t73 * t105)
+            + t520);
+    let t573 = t11
+        * ((t63 * t84 - t64 * t82 + dq1 * t83 - t63 * t86 - t75 * t104 - t74 * t105)
+            + t522);
+    let t574 = t62 * (t103 + t515);
+    let t575 = t61 * (t104 + t516);
+    let t576 = t12 * ((t63 * t92 + t64 * t94 + dq1 * t95 + t65 * t89) + t524);
+    let t577 = t11 * ((t63 * t91 + t64 * t92 + dq1 * t93 - t66 * t89) + t523);
+    let t578 = t61 * ((p.m2 * t66 - t63 * t89 + dq1 * t87) + t527);
+    let t579 = t62 * ((p.m2 * t65 - dq1 * t88 + t64 * t89) + t526);
+    let t580 = t12
+        * (t67 * t446 + t68 * t447 + t161 * t448 + t164 * t444 - t163 * t445 + 0.5 * t470
+            + 0.5 * t471 + 0.5 * t476 - 0.5 * t477 + 0.5 * t486 + 0.5 * t490
+            - 0.5 * t491);
+    let t581 = t11
+        * (t67 * t447 + t68 * t449 + t161 * t450 + t162 * t445 - t164 * t443 + 0.5 * t472
+            + 0.5 * t473 + 0.5 * t478 - 0.5 * t479 - 0.5 * t487 + 0.5 * t492
+            - 0.5 * t493);
+    let t582 = t12
+        * (t208 * t372 + t209 * t373 + t210 * t374 + t213 * t370 - t212 * t371
+            + 0.5 * t397 + 0.5 * t398 + 0.5 * t399 + 0.5 * t406 - 0.5 * t407 + 0.5 * t418
+            - 0.5 * t419 + 0.5 * t424 - 0.5 * t425);
+    let t583 = t11
+        * (t208 * t373 + t209 * t375 + t210 * t376 + t211 * t371 - t213 * t369
+            + 0.5 * t400 + 0.5 * t401 + 0.5 * t402 + 0.5 * t408 - 0.5 * t409 + 0.5 * t420
+            - 0.5 * t421 + 0.5 * t426 - 0.5 * t427);
+    let t584 = t12 * t356;
+    let t585 = t11 * t357;
+    let t586 = t67 * (t12 * t509 + t11 * t510 + t109 * t507 - t108 * t508);
+    let t587 = t68 * (t12 * t510 + t11 * t512 + t107 * t508 - t109 * t506);
+    let t588 = t12
+        * (0.5 * t533 + 0.5 * t534 + 0.5 * t539 - 0.5 * t540 - 0.5 * t547 - 0.5 * t551
+            + 0.5 * t552);
+    let t589 = t11
+        * (0.5 * t535 + 0.5 * t536 + 0.5 * t541 - 0.5 * t542 + 0.5 * t548 - 0.5 * t553
+            + 0.5 * t554);
+    let t590 = t67 * (t12 * t446 + t11 * t447 + t155 * t444 - t154 * t445);
+    let t591 = t68 * (t12 * t447 + t11 * t449 + t153 * t445 - t155 * t443);
+    let t592 = t12
+        * (0.5 * t470 + 0.5 * t471 + 0.5 * t476 - 0.5 * t477 - 0.5 * t486 - 0.5 * t490
+            + 0.5 * t491);
+    let t593 = t11
+        * (0.5 * t472 + 0.5 * t473 + 0.5 * t478 - 0.5 * t479 + 0.5 * t487 - 0.5 * t492
+            + 0.5 * t493);
+    let t594 = t67 * (t31 * t372 + t34 * t373 + t37 * t374 + t201 * t370 - t200 * t371);
+    let t595 = t68 * (t31 * t373 + t34 * t375 + t37 * t376 + t199 * t371 - t201 * t369);
+    let t596 = t12
+        * (0.5 * t397 + 0.5 * t398 + 0.5 * t399 + 0.5 * t406 - 0.5 * t407 - 0.5 * t418
+            + 0.5 * t419 - 0.5 * t424 + 0.5 * t425);
+    let t597 = t11
+        * (0.5 * t400 + 0.5 * t401 + 0.5 * t402 + 0.5 * t408 - 0.5 * t409 - 0.5 * t420
+            + 0.5 * t421 - 0.5 * t426 + 0.5 * t427);
+    let t598 = t67 * t311;
+    let t599 = t68 * t312;
+    let t600 = t12 * t362;
+    let t601 = t11 * t363;
     [
-        (dq2 * t722 + dq3 * t723 + dq4 * t724 + dq5 * t725 + dq6 * t726) * v[0]
-            + (dq1 * t722
-                + dq2
-                    * (p.m2 * (p.c2y * p.c2z * t1 + p.c2x * p.c2y * t0) - p.i2xy * t0
-                        - p.i2yz * t1 + t474 + t475 + p.m3 * (t476 + t477) + t478 + t479
-                        + p.m4 * (t480 + t481)
-                        + p.m5 * (t192 * t329 + t196 * t336 + t198 * t339) + t482 + t483
-                        + t484 + p.m6 * (t229 * t362 + t231 * t368 + t233 * t371) + t485
-                        + t486 + t487) + dq3 * t727 + dq4 * t728 + dq5 * t729
-                + dq6 * t730) * v[1]
-            + (dq1 * t723 + dq2 * t727
-                + dq3
-                    * (t474 + t475 + t478 + t479 + t482 + t483 + t484 + t485 + t486
-                        + t487 + t570 + t573
-                        + p.m5 * (t199 * t390 + t200 * t392 + t201 * t393)
-                        + p.m6 * (t236 * t399 + t245 * t401 + t254 * t402)) + dq4 * t731
-                + dq5 * t732 + dq6 * t733) * v[2]
-            + (dq1 * t724 + dq2 * t728 + dq3 * t731
-                + dq4
-                    * (t478 + t479 + t482 + t483 + t484 + t485 + t486 + t487 + t602
-                        + p.m5 * (p.c5z * t6 * t409 - p.c5z * t7 * t411 + t202 * t412)
-                        + p.m6 * (t255 * t418 + t256 * t420 + t257 * t421)) + dq5 * t734
-                + dq6 * t735) * v[3]
-            + (dq1 * t725 + dq2 * t729 + dq3 * t732 + dq4 * t734
-                + dq5
-                    * (t433 + t434 + p.m5 * p.c5x * t426
-                        + p.m6 * (t258 * t446 + t261 * t449 + t262 * t450) + t67 * t272
-                        + t274 * t436 + t276 * t440) + dq6 * t736) * v[4]
-            + (dq1 * t726 + dq2 * t730 + dq3 * t733 + dq4 * t735 + dq5 * t736
-                + dq6 * (t467 + t468 + p.m6 * (p.c6y * t465 - p.c6z * t464))) * v[5],
-        (dq1
-            * (0.5 * t286 - t285 + 0.5 * t287 + 0.5 * t288 - 0.5 * t289 - 0.5 * t297
-                - 0.5 * t299 - 0.5 * t300 - 0.5 * t301 - 0.5 * t302 - 0.5 * t313
-                - 0.5 * t314 - 0.5 * t315 - 0.5 * t316 - 0.5 * t317 - 0.5 * t340
-                - 0.5 * t341 - 0.5 * t342 - 0.5 * t343 - 0.5 * t344 - 0.5 * t345
-                - 0.5 * t349 - 0.5 * t372 - 0.5 * t373 - 0.5 * t377 - 0.5 * t378
-                - 0.5 * t379 - 0.5 * t380 - 0.5 * t381) + dq3 * t737 + dq4 * t738
-            + dq5 * t739 + dq6 * t740) * v[0]
-            + (dq3 * t741 + dq4 * t742 + dq5 * t743 + dq6 * t744) * v[1]
-            + (dq1 * t737 + dq2 * t741
-                + dq3
-                    * (p.m3 * (p.o3x * p.c3z * t2 - p.o3x * p.c3x * t3)
-                        + p.m4 * (t168 * t489 + t169 * t490)
-                        + p.m5 * (t199 * t492 + t200 * t493 + t201 * t490)
-                        + p.m6 * (t236 * t503 + t245 * t507 + t254 * t508)) + dq4 * t745
-                + dq5 * t746 + dq6 * t747) * v[2]
-            + (dq1 * t738 + dq2 * t742 + dq3 * t745
-                + dq4
-                    * (p.m4 * (p.c4z * t158 - p.c4x * t163)
-                        + p.m5 * (p.c5z * t6 * t511 - p.c5z * t7 * t512 + t163 * t202)
-                        + p.m6 * (t255 * t518 + t256 * t520 + t257 * t521)) + dq5 * t748
-                + dq6 * t749) * v[3]
-            + (dq1 * t739 + dq2 * t743 + dq3 * t746 + dq4 * t748
-                + dq5
-                    * (t532 - t533 + p.m5 * p.c5x * t523
-                        + p.m6 * (t258 * t539 + t261 * t541 + t262 * t542) + t682 - t683
-                        + t684) + dq6 * t750) * v[4]
-            + (dq1 * t740 + dq2 * t744 + dq3 * t747 + dq4 * t749 + dq5 * t750
-                + dq6 * (p.m6 * (p.c6y * t558 - p.c6z * t557) - t560 - t561)) * v[5],
-        (dq1
-            * (-0.5 * t299 - 0.5 * t300 - 0.5 * t301 - 0.5 * t302 - 0.5 * t314
-                - 0.5 * t315 - 0.5 * t316 - 0.5 * t317 - 0.5 * t341 - 0.5 * t342
-                - 0.5 * t343 - 0.5 * t344 - 0.5 * t345 - 0.5 * t349 - 0.5 * t373
-                - 0.5 * t377 - 0.5 * t378 - 0.5 * t379 - 0.5 * t380 - 0.5 * t381
-                - 0.5 * t382 - 0.5 * t385 - 0.5 * t394 - 0.5 * t403) + dq2 * t751
-            + dq4 * t752 + dq5 * t753 + dq6 * t754) * v[0]
-            + (dq1 * t751 + dq2 * (-0.5 * t637 - 0.5 * t638 - 0.5 * t639 - 0.5 * t640)
-                + dq4 * t755 + dq5 * t756 + dq6 * t757) * v[1]
-            + (dq4 * t758 + dq5 * t759 + dq6 * t760) * v[2]
-            + (dq1 * t752 + dq2 * t755 + dq3 * t758
-                + dq4
-                    * (p.m4 * (p.c4z * t166 - p.c4x * t167)
-                        + p.m5 * (p.c5z * t6 * t577 - p.c5z * t7 * t578 + t167 * t202)
-                        + p.m6 * (t255 * t577 + t256 * t580 + t257 * t581)) + dq5 * t761
-                + dq6 * t762) * v[3]
-            + (dq1 * t753 + dq2 * t756 + dq3 * t759 + dq4 * t761
-                + dq5
-                    * (t532 - t533 + t682 - t683 + t684 + p.m5 * p.c5x * t583
-                        + p.m6 * (t258 * t587 + t261 * t591 + t262 * t595)) + dq6 * t763)
-                * v[4]
-            + (dq1 * t754 + dq2 * t757 + dq3 * t760 + dq4 * t762 + dq5 * t763
-                + dq6 * (p.m6 * (p.c6y * t600 - p.c6z * t599) - t560 - t561)) * v[5],
-        (dq1
-            * (-0.5 * t314 - 0.5 * t315 - 0.5 * t316 - 0.5 * t317 - 0.5 * t341
-                - 0.5 * t342 - 0.5 * t343 - 0.5 * t344 - 0.5 * t345 - 0.5 * t349
-                - 0.5 * t373 - 0.5 * t377 - 0.5 * t378 - 0.5 * t379 - 0.5 * t380
-                - 0.5 * t381 - 0.5 * t404 - 0.5 * t413 - 0.5 * t422) + dq2 * t764
-            + dq3 * t765 + dq5 * t766 + dq6 * t767) * v[0]
-            + (dq1 * t764 + dq2 * (-0.5 * t641 - 0.5 * t642 - 0.5 * t643) + dq3 * t768
-                + dq5 * t769 + dq6 * t770) * v[1]
-            + (dq1 * t765 + dq2 * t768 + dq3 * (-0.5 * t693 - 0.5 * t694 - 0.5 * t695)
-                + dq5 * t771 + dq6 * t772) * v[2] + (dq5 * t773 + dq6 * t774) * v[3]
-            + (dq1 * t766 + dq2 * t769 + dq3 * t771 + dq4 * t773
-                + dq5
-                    * (t532 - t533 + t682 - t683 + t684 - p.m5 * p.c5x * p.c5z * t6
-                        + p.m6 * (t258 * t608 + t261 * t609 + t262 * t610)) + dq6 * t775)
-                * v[4]
-            + (dq1 * t767 + dq2 * t770 + dq3 * t772 + dq4 * t774 + dq5 * t775
-                + dq6
-                    * (p.o5x * p.m6 * p.c6y * t9 - t560 - t561
-                        + p.o5x * p.m6 * p.c6z * t8 + p.o6x * p.m6 * p.c6y * t6 * t9
-                        + p.o6x * p.m6 * p.c6z * t6 * t8 + p.m6 * p.c6x * p.c6y * t6 * t9
-                        + p.m6 * p.c6x * p.c6z * t6 * t8)) * v[5],
-        (dq1
-            * (-0.5 * t428 - 0.5 * t429 - 0.5 * t430 - 0.5 * t431 - 0.5 * t432
-                - 0.5 * t435 - 0.5 * t451 - 0.5 * t452 - 0.5 * t456 - 0.5 * t457
-                - 0.5 * t458 - 0.5 * t459 - 0.5 * t460) + dq2 * t776 + dq3 * t777
-            + dq4 * t778 + dq6 * t779) * v[0]
-            + (dq1 * t776
-                + dq2
-                    * (0.5 * t648 - 0.5 * t645 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649
-                        - 0.5 * t650 - 0.5 * t651 - 0.5 * t652 + 0.5 * t653 - 0.5 * t654
-                        - 0.5 * t655 + 0.5 * t656) + dq3 * t780 + dq4 * t781
-                + dq6 * t782) * v[1]
-            + (dq1 * t777 + dq2 * t780
-                + dq3
-                    * (0.5 * t648 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649 - 0.5 * t651
-                        - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656
-                        - 0.5 * t696 - 0.5 * t697) + dq4 * t783 + dq6 * t784) * v[2]
-            + (dq1 * t778 + dq2 * t781 + dq3 * t783
-                + dq4
-                    * (0.5 * t648 - 0.5 * t646 - 0.5 * t647 - 0.5 * t649 - 0.5 * t651
-                        - 0.5 * t652 + 0.5 * t653 - 0.5 * t654 - 0.5 * t655 + 0.5 * t656
-                        - t710 - 0.5 * t711) + dq6 * t785) * v[3] + dq6 * t786 * v[4]
-            + (dq1 * t779 + dq2 * t782 + dq3 * t784 + dq4 * t785 + dq5 * t786
-                + dq6
-                    * (t278 - t279 - p.o6x * p.m6 * p.c6y * t8
-                        + p.o6x * p.m6 * p.c6z * t9 - p.m6 * p.c6x * p.c6y * t8
-                        + p.m6 * p.c6x * p.c6z * t9)) * v[5],
-        (dq1
-            * (-0.5 * t466 - 0.5 * t469 - 0.5 * t470 - 0.5 * t471 - 0.5 * t472
-                - 0.5 * t473) + dq2 * t787 + dq3 * t788 + dq4 * t789 + dq5 * t790) * v[0]
-            + (dq1 * t787
-                + dq2
-                    * (0.5 * t659 - 0.5 * t657 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661
-                        + 0.5 * t662) + dq3 * t791 + dq4 * t792 + dq5 * t793) * v[1]
-            + (dq1 * t788 + dq2 * t791
-                + dq3
-                    * (0.5 * t659 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661 + 0.5 * t662
-                        - 0.5 * t699) + dq4 * t794 + dq5 * t795) * v[2]
-            + (dq1 * t789 + dq2 * t792 + dq3 * t794
-                + dq4
-                    * (0.5 * t659 - 0.5 * t658 - 0.5 * t660 + 0.5 * t661 + 0.5 * t662
-                        - 0.5 * t712) + dq5 * t796) * v[3]
-            + (dq1 * t790 + dq2 * t793 + dq3 * t795 + dq4 * t796
-                + dq5 * (-0.5 * t720 - 0.5 * t721)) * v[4],
+        (0.5
+            * (2.0 * p.m1 * (t59 * (-dq1 * t60) + t60 * (dq1 * t59))
+                + ((2.0 * t102 - 2.0 * t100 + 2.0 * t106 - 2.0 * t75 * t105)
+                    + ((2.0 * t148 - 2.0 * t146 + 2.0 * t152 - 2.0 * t121 * t151)
+                        + ((2.0 * t194 - 2.0 * t192 + 2.0 * t198 - 2.0 * t167 * t197)
+                            + t386))))) * v[0]
+            + (t67 * t566 + t68 * t567 + t69 * (t96 + t514) + t71 * t562 - t70 * t563
+                + 0.5 * t572 + 0.5 * t573 + 0.5 * t574 - 0.5 * t575 + 0.5 * t576
+                - 0.5 * t577 + 0.5 * t578 - 0.5 * t579) * v[1]
+            + (t67 * t511 + t68 * t513 + t115 * t514 + t117 * t506 - t116 * t507
+                + 0.5 * t537 + 0.5 * t538 + 0.5 * t543 - 0.5 * t544 + 0.5 * t549
+                - 0.5 * t550 + 0.5 * t555 - 0.5 * t556) * v[2]
+            + (t67 * t448 + t68 * t450 + t161 * t451 + t163 * t443 - t162 * t444
+                + 0.5 * t474 + 0.5 * t475 + 0.5 * t480 - 0.5 * t481 + 0.5 * t488
+                - 0.5 * t489 + 0.5 * t494 - 0.5 * t495) * v[3]
+            + (t208 * t374 + t209 * t376 + t210 * t377 + t212 * t369 - t211 * t370
+                + 0.5 * t403 + 0.5 * t404 + 0.5 * t405 + 0.5 * t410 - 0.5 * t411
+                + 0.5 * t422 - 0.5 * t423 + 0.5 * t428 - 0.5 * t429) * v[4]
+            + t358 * v[5],
+        (0.5 * t572 + 0.5 * t573 + 0.5 * t574 - 0.5 * t575 - 0.5 * t576 + 0.5 * t577
+            - 0.5 * t578 + 0.5 * t579) * v[0]
+            + (t67 * (t12 * (t91 + t509) + t11 * t565 - t62 * t564)
+                + t68 * (t12 * t565 + t11 * (t94 + t512) + t61 * t564)
+                + t69 * (t12 * t566 + t11 * t567 + t62 * t562 - t61 * t563)
+                + t70 * (t61 * t561 + t11 * t564) + t71 * (t62 * t561 - t12 * t564)
+                + t72 * (t12 * t563 - t11 * t562)
+                + t12
+                    * (0.5 * t12
+                        * ((2.0 * t100 - 2.0 * t101 + 2.0 * t106 - 2.0 * t73 * t103)
+                            + t518) + 0.5 * t11 * t569 - 0.5 * t62 * t568
+                        - 0.5 * t11 * t570 - 0.5 * t62 * t571)
+                + t11
+                    * (0.5 * t12 * t569
+                        + 0.5 * t11
+                            * ((2.0 * t101 - 2.0 * t102 + 2.0 * t106 - 2.0 * t74 * t104)
+                                + t521) + 0.5 * t61 * t568 + 0.5 * t12 * t570
+                        + 0.5 * t61 * t571) + t61 * (0.5 * t11 * t568 - 0.5 * t11 * t571)
+                + t62 * (0.5 * t12 * t571 - 0.5 * t12 * t568)) * v[1]
+            + (t12
+                * (t67 * t509 + t68 * t510 + t115 * t511 + t118 * t507 - t117 * t508
+                    + 0.5 * t533 + 0.5 * t534 + 0.5 * t539 - 0.5 * t540 + 0.5 * t547
+                    + 0.5 * t551 - 0.5 * t552)
+                + t11
+                    * (t67 * t510 + t68 * t512 + t115 * t513 + t116 * t508 - t118 * t506
+                        + 0.5 * t535 + 0.5 * t536 + 0.5 * t541 - 0.5 * t542 - 0.5 * t548
+                        + 0.5 * t553 - 0.5 * t554)
+                + t61
+                    * (t116 * t505 - t115 * t507 + t68 * t508 + 0.5 * t545 + 0.5 * t557)
+                + t62
+                    * (t117 * t505 - t67 * t508 + t115 * t506 - 0.5 * t546 - 0.5 * t558))
+                * v[2] + (t580 + t581 + t61 * t500 + t62 * t501) * v[3]
+            + (t582 + t583 + t61 * t436 + t62 * t437) * v[4]
+            + (t584 + t585 + t61 * t359 + t62 * t360) * v[5],
+        (0.5 * t537 + 0.5 * t538 + 0.5 * t543 - 0.5 * t544 - 0.5 * t549 + 0.5 * t550
+            - 0.5 * t555 + 0.5 * t556) * v[0]
+            + (t586 + t587 + t69 * t529 + t70 * t530 + t71 * t531 + t72 * t532 + t588
+                + t589 + t61 * t559 + t62 * t560) * v[1]
+            + (t586 + t587 + t588 + t589 + t115 * t529 + t116 * t530 + t117 * t531
+                + t118 * t532 + t107 * t559 + t108 * t560
+                + t109
+                    * (0.5 * t12 * t516 - 0.5 * t11 * t515 - 0.5 * t12 * t527
+                        + 0.5 * t11 * t526)) * v[2]
+            + (t580 + t581 + t107 * t500 + t108 * t501
+                + t109
+                    * (t164 * t442 - t68 * t443 + t67 * t444 - 0.5 * t484 + 0.5 * t485
+                        + 0.5 * t498 - 0.5 * t499)) * v[3]
+            + (t582 + t583 + t107 * t436 + t108 * t437 + t109 * t438) * v[4]
+            + (t584 + t585 + t107 * t359 + t108 * t360 + t109 * t361) * v[5],
+        (0.5 * t474 + 0.5 * t475 + 0.5 * t480 - 0.5 * t481 - 0.5 * t488 + 0.5 * t489
+            - 0.5 * t494 + 0.5 * t495) * v[0]
+            + (t590 + t591 + t69 * t466 + t70 * t467 + t71 * t468 + t72 * t469 + t592
+                + t593 + t61 * t502 + t62 * t503) * v[1]
+            + (t590 + t591 + t592 + t593 + t115 * t466 + t116 * t467 + t117 * t468
+                + t118 * t469 + t107 * t502 + t108 * t503 + t109 * t504) * v[2]
+            + (t590 + t591 + t592 + t593 + t161 * t466 + t162 * t467 + t163 * t468
+                + t164 * t469 + t153 * t502 + t154 * t503 + t155 * t504) * v[3]
+            + (t582 + t583 + t153 * t436 + t154 * t437 + t155 * t438) * v[4]
+            + (t584 + t585 + t153 * t359 + t154 * t360 + t155 * t361) * v[5],
+        (0.5 * t403 + 0.5 * t404 + 0.5 * t405 + 0.5 * t410 - 0.5 * t411 - 0.5 * t422
+            + 0.5 * t423 - 0.5 * t428 + 0.5 * t429) * v[0]
+            + (t594 + t595 + t69 * t393 + t70 * t394 + t71 * t395 + t72 * t396 + t596
+                + t597 + t61 * t439 + t62 * t440) * v[1]
+            + (t594 + t595 + t596 + t597 + t115 * t393 + t116 * t394 + t117 * t395
+                + t118 * t396 + t107 * t439 + t108 * t440 + t109 * t441) * v[2]
+            + (t594 + t595 + t596 + t597 + t161 * t393 + t162 * t394 + t163 * t395
+                + t164 * t396 + t153 * t439 + t154 * t440 + t155 * t441) * v[3]
+            + dq6
+                * (0.5 * t9 * (t10 * t57 + 2.0 * t9 * t58)
+                    + 0.5 * t10 * (t9 * t57 - 2.0 * t10 * t58)) * v[4]
+            + (t31 * t356 + t34 * t357 + t37 * t358 + t199 * t359 + t200 * t360
+                + t201 * t361) * v[5],
+        t364 * v[0]
+            + (t598 + t599 + t69 * t313 + t70 * t314 + t71 * t315 + t72 * t316 + t600
+                + t601 + t61 * t365 + t62 * t366) * v[1]
+            + (t598 + t599 + t600 + t601 + t115 * t313 + t116 * t314 + t117 * t315
+                + t118 * t316 + t107 * t365 + t108 * t366 + t109 * t367) * v[2]
+            + (t598 + t599 + t600 + t601 + t161 * t313 + t162 * t314 + t163 * t315
+                + t164 * t316 + t153 * t365 + t154 * t366 + t155 * t367) * v[3]
+            + (t208 * t311 + t209 * t312 + t210 * t313 + t211 * t314 + t212 * t315
+                + t213 * t316 + t31 * t362 + t34 * t363 + t37 * t364 + t199 * t365
+                + t200 * t366 + t201 * t367) * v[4],
     ]
 }
 /// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
 pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
+    let q1 = q[0];
     let q2 = q[1];
     let q3 = q[2];
     let q4 = q[3];
     let q5 = q[4];
     let q6 = q[5];
-    let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = t0 * t2 - t1 * t3;
-    let t11 = p.o3x * t0;
-    let t12 = -t0 * t3 - t1 * t2;
-    let t13 = p.o3x * t1;
-    let t14 = t0 * t2 * t4 - t0 * t3 * t5 - t1 * t2 * t5 - t1 * t3 * t4;
-    let t15 = t0 * t2 * t5;
-    let t16 = t0 * t3 * t4;
-    let t17 = t1 * t2 * t4;
-    let t18 = t1 * t3 * t5;
-    let t19 = t15 + t16 + t17 - t18;
-    let t20 = p.o4x * t0 * t2;
-    let t21 = p.o4x * t1 * t3;
-    let t22 = p.o4z * t0 * t3;
-    let t23 = p.o4z * t1 * t2;
-    let t24 = t11 + t20 - t21 + t22 + t23;
-    let t25 = t18 - t15 - t16 - t17;
-    let t26 = p.o4x * t0 * t3;
-    let t27 = p.o4x * t1 * t2;
-    let t28 = p.o4z * t0 * t2;
-    let t29 = p.o4z * t1 * t3;
-    let t30 = p.o2z - t13 - t26 - t27 + t28 - t29;
-    let t31 = t0 * t2 * t4 * t6 - t0 * t3 * t5 * t6 - t1 * t2 * t5 * t6
-        - t1 * t3 * t4 * t6;
-    let t32 = p.o5x * t0 * t2 * t4;
-    let t33 = p.o5x * t0 * t3 * t5;
-    let t34 = p.o5x * t1 * t2 * t5;
-    let t35 = p.o5x * t1 * t3 * t4;
-    let t36 = t11 + t20 - t21 + t22 + t23 + t32 - t33 - t34 - t35;
-    let t37 = t1 * t3 * t5 * t6 - t0 * t2 * t5 * t6 - t0 * t3 * t4 * t6
-        - t1 * t2 * t4 * t6;
-    let t38 = t0 * t2 * t5 * t7 + t0 * t3 * t4 * t7 + t1 * t2 * t4 * t7
-        - t1 * t3 * t5 * t7;
-    let t39 = p.o5x * t0 * t2 * t5;
-    let t40 = p.o5x * t0 * t3 * t4;
-    let t41 = p.o5x * t1 * t2 * t4;
-    let t42 = p.o5x * t1 * t3 * t5;
-    let t43 = p.o2z - t13 - t26 - t27 + t28 - t29 - t39 - t40 - t41 + t42;
-    let t44 = p.o3x + p.o4x * t2 + p.o4z * t3 + p.o5x * t2 * t4 - p.o5x * t3 * t5
-        + p.o6x * t2 * t4 * t6 - p.o6x * t3 * t5 * t6;
-    let t45 = p.o4z * t2 - p.o4x * t3 - p.o5x * t2 * t5 - p.o5x * t3 * t4
-        - p.o6x * t2 * t5 * t6 - p.o6x * t3 * t4 * t6;
-    let t46 = t11 + t20 - t21 + t22 + t23 + t32 - t33 - t34 - t35
-        + p.o6x * t0 * t2 * t4 * t6 - p.o6x * t0 * t3 * t5 * t6
-        - p.o6x * t1 * t2 * t5 * t6 - p.o6x * t1 * t3 * t4 * t6;
-    let t47 = t0 * t2 * t4 * t9 + t0 * t2 * t5 * t7 * t8 + t0 * t3 * t4 * t7 * t8
-        - t0 * t3 * t5 * t9 + t1 * t2 * t4 * t7 * t8 - t1 * t2 * t5 * t9
-        - t1 * t3 * t4 * t9 - t1 * t3 * t5 * t7 * t8;
-    let t48 = t0 * t2 * t4 * t8 - t0 * t2 * t5 * t7 * t9 - t0 * t3 * t4 * t7 * t9
-        - t0 * t3 * t5 * t8 - t1 * t2 * t4 * t7 * t9 - t1 * t2 * t5 * t8
-        - t1 * t3 * t4 * t8 + t1 * t3 * t5 * t7 * t9;
-    let t49 = p.o2z - t13 - t26 - t27 + t28 - t29 - t39 - t40 - t41 + t42
-        - p.o6x * t0 * t2 * t5 * t6 - p.o6x * t0 * t3 * t4 * t6
-        - p.o6x * t1 * t2 * t4 * t6 + p.o6x * t1 * t3 * t5 * t6;
-    let t50 = p.c2x * t0 + p.c2z * t1;
-    let t51 = p.c3y * t1 * t3 - p.c3y * t0 * t2;
-    let t52 = t11 + p.c3x * t0 * t2 - p.c3x * t1 * t3 + p.c3z * t0 * t3
-        + p.c3z * t1 * t2;
-    let t53 = -p.c3y * t0 * t3 - p.c3y * t1 * t2;
-    let t54 = p.c3z + p.o3x * t3;
-    let t55 = -p.c3x - p.o3x * t2;
-    let t56 = p.i3xy * t12;
-    let t57 = p.i3yz * t10;
-    let t58 = p.c4y * t0 * t3 * t5 - p.c4y * t0 * t2 * t4 + p.c4y * t1 * t2 * t5
-        + p.c4y * t1 * t3 * t4;
-    let t59 = t14 * (p.c4x + t14 * t24 + t25 * t30)
-        - t25 * (p.c4z + t19 * t24 + t14 * t30);
-    let t60 = p.c4y * t1 * t3 * t5 - p.c4y * t0 * t2 * t5 - p.c4y * t0 * t3 * t4
-        - p.c4y * t1 * t2 * t4;
-    let t61 = p.o3x * t2 * t4;
-    let t62 = p.o3x * t3 * t5;
-    let t63 = p.o4x * t4;
-    let t64 = p.o4z * t5;
-    let t65 = p.o4x * t5;
-    let t66 = p.o4z * t4;
-    let t67 = p.c4z + p.o3x * t2 * t5 + p.o3x * t3 * t4 + t65 + t66;
-    let t68 = t62 - p.c4x - t61 - t63 + t64;
-    let t69 = p.c4z + t65 + t66;
-    let t70 = t64 - p.c4x - t63;
-    let t71 = p.i4xy * t25;
-    let t72 = p.i4yz * t14;
-    let t73 = (t0 * t3 * t5 * t7 - t0 * t2 * t4 * t7 + t1 * t2 * t5 * t7
-        + t1 * t3 * t4 * t7) * t36 + t38 * t43;
-    let t74 = p.c5x + t31 * t36 + t37 * t43;
-    let t75 = p.c5z + t19 * t36 + t14 * t43;
-    let t76 = t38 * t75 - t14 * t73;
-    let t77 = t14 * t74 - t37 * t75;
-    let t78 = t37 * t73 - t38 * t74;
-    let t79 = p.o4x * t5 * t6;
-    let t80 = p.o4z * t4 * t6;
-    let t81 = p.c5z * t6;
-    let t82 = p.o3x * t2 * t5 * t6 + p.o3x * t3 * t4 * t6 + t79 + t80 + t81;
-    let t83 = p.o4x * t5 * t7;
-    let t84 = p.o4z * t4 * t7;
-    let t85 = p.c5z * t7;
-    let t86 = -p.o3x * t2 * t5 * t7 - p.o3x * t3 * t4 * t7 - t83 - t84 - t85;
-    let t87 = p.c5x * t6;
-    let t88 = t62 - p.o5x - t61 - t63 + t64 - t87;
-    let t89 = t79 + t80 + t81;
-    let t90 = -t83 - t84 - t85;
-    let t91 = t64 - p.o5x - t63 - t87;
-    let t92 = -p.o5x - t87;
-    let t93 = p.i5xz * t37;
-    let t94 = p.i5yz * t38;
-    let t95 = p.i5zz * t14;
-    let t96 = p.i5xx * t7 + p.i5xy * t6;
-    let t97 = p.i5xy * t7 + p.i5yy * t6;
-    let t98 = p.i5xz * t7;
-    let t99 = p.i5yz * t6;
-    let t100 = t37 * t96;
-    let t101 = t38 * t97;
-    let t102 = t14 * (t98 + t99);
-    let t103 = t7 * t96;
-    let t104 = t6 * t97;
-    let t105 = p.o6x * t7 * t7;
-    let t106 = p.o6x * t6 * t7 * t8;
-    let t107 = p.o6x * t6 * t7 * t9;
-    let t108 = p.c6x + t31 * t46 + t105 + t37 * t49;
-    let t109 = p.c6y
-        + (t0 * t2 * t5 * t9 - t0 * t2 * t4 * t7 * t8 + t0 * t3 * t4 * t9
-            + t0 * t3 * t5 * t7 * t8 + t1 * t2 * t4 * t9 + t1 * t2 * t5 * t7 * t8
-            + t1 * t3 * t4 * t7 * t8 - t1 * t3 * t5 * t9) * t46 + t106 + t47 * t49;
-    let t110 = p.c6z
-        + (t0 * t2 * t4 * t7 * t9 + t0 * t2 * t5 * t8 + t0 * t3 * t4 * t8
-            - t0 * t3 * t5 * t7 * t9 + t1 * t2 * t4 * t8 - t1 * t2 * t5 * t7 * t9
-            - t1 * t3 * t4 * t7 * t9 - t1 * t3 * t5 * t8) * t46 - t107 + t48 * t49;
-    let t111 = t47 * t110 - t48 * t109;
-    let t112 = t48 * t108 - t37 * t110;
-    let t113 = t37 * t109 - t47 * t108;
-    let t114 = p.c6x + t105 + (t2 * t4 * t6 - t3 * t5 * t6) * t44
-        + (-t3 * t4 * t6 - t2 * t5 * t6) * t45;
-    let t115 = p.c6y + t106
-        + (t2 * t5 * t9 - t2 * t4 * t7 * t8 + t3 * t4 * t9 + t3 * t5 * t7 * t8) * t44
-        + (t2 * t4 * t9 + t2 * t5 * t7 * t8 + t3 * t4 * t7 * t8 - t3 * t5 * t9) * t45;
-    let t116 = p.c6z - t107
-        + (t2 * t4 * t7 * t9 + t2 * t5 * t8 + t3 * t4 * t8 - t3 * t5 * t7 * t9) * t44
-        + (t2 * t4 * t8 - t2 * t5 * t7 * t9 - t3 * t4 * t7 * t9 - t3 * t5 * t8) * t45;
-    let t117 = t6 * t8 * t116 + t6 * t9 * t115;
-    let t118 = -t6 * t9 * t114 - t7 * t116;
-    let t119 = t7 * t115 - t6 * t8 * t114;
-    let t120 = p.c6y * t6 * t9;
-    let t121 = p.c6z * t6 * t8;
-    let t122 = t79 + t80 + t120 + t121;
-    let t123 = p.o5x * t9;
-    let t124 = p.o6x * t6 * t9;
-    let t125 = p.c6x * t6 * t9;
-    let t126 = p.c6z * t7;
-    let t127 = p.o4z * t5 * t9 - p.o4x * t4 * t9 - p.o4x * t5 * t7 * t8
-        - p.o4z * t4 * t7 * t8 - t123 - t124 - t125 - t126;
-    let t128 = p.o5x * t8;
-    let t129 = p.o6x * t6 * t8;
-    let t130 = p.c6x * t6 * t8;
-    let t131 = p.c6y * t7;
-    let t132 = p.o4x * t5 * t7 * t9 - p.o4x * t4 * t8 + p.o4z * t4 * t7 * t9
-        + p.o4z * t5 * t8 - t128 - t129 - t130 + t131;
-    let t133 = t120 + t121;
-    let t134 = -t123 - t124 - t125 - t126;
-    let t135 = t131 - t128 - t129 - t130;
-    let t136 = p.c6z * t9 - p.c6y * t8;
-    let t137 = p.o6x * t8 + p.c6x * t8;
-    let t138 = -p.o6x * t9 - p.c6x * t9;
-    let t139 = p.i6xx * t37;
-    let t140 = p.i6xy * t47;
-    let t141 = p.i6xz * t48;
-    let t142 = p.i6xx * t7;
-    let t143 = p.i6xy * t6 * t8;
-    let t144 = p.i6xz * t6 * t9;
-    let t145 = t142 + t143 - t144;
-    let t146 = p.i6xy * t7 + p.i6yy * t6 * t8 - p.i6yz * t6 * t9;
-    let t147 = p.i6xz * t7 + p.i6yz * t6 * t8 - p.i6zz * t6 * t9;
-    let t148 = p.i6xy * t9;
-    let t149 = p.i6xz * t8;
-    let t150 = t148 + t149;
-    let t151 = p.i6yy * t9 + p.i6yz * t8;
-    let t152 = p.i6yz * t9 + p.i6zz * t8;
-    let t153 = t37 * t145;
-    let t154 = t47 * t146;
-    let t155 = t48 * t147;
-    let t156 = t7 * t145;
-    let t157 = t6 * t8 * t146;
-    let t158 = t6 * t9 * t147;
-    let t159 = t7 * t150;
-    let t160 = t6 * t8 * t151;
-    let t161 = t6 * t9 * t152;
-    let t162 = p.c6z * p.c6z;
-    let t163 = p.c6y * p.c6y;
-    let t164 = p.i2yz * t0 - p.i2xy * t1
-        + p.m2 * (p.c2x * p.c2y * t1 - p.c2y * p.c2z * t0) + t56 + t57
-        + p.m3 * (t51 * t54 + t53 * t55) + t71 + t72 + p.m4 * (t58 * t67 + t60 * t68)
-        + p.m5 * (t76 * t82 + t77 * t86 + t78 * t88) + t100 + t101 + t102
-        + p.m6 * (t111 * t117 + t112 * t118 + t113 * t119) + t153 + t154 + t155;
-    let t165 = t56 + t57 + p.m3 * (p.c3z * t51 - p.c3x * t53) + t71 + t72
-        + p.m4 * (t58 * t69 + t60 * t70) + t100 + t101 + t102
-        + p.m5 * (t76 * t89 + t77 * t90 + t78 * t91) + t153 + t154 + t155
-        + p.m6 * (t111 * t122 + t112 * t127 + t113 * t132);
-    let t166 = t71 + t72 + p.m4 * (p.c4z * t58 - p.c4x * t60) + t100 + t101 + t102
-        + p.m5 * (p.c5z * t6 * t76 - p.c5z * t7 * t77 + t78 * t92) + t153 + t154 + t155
-        + p.m6 * (t111 * t133 + t112 * t134 + t113 * t135);
-    let t167 = t93 + t94 + t95 + p.m5 * p.c5x * t77
-        + p.m6 * (t111 * t136 + t112 * t137 + t113 * t138) + t37 * t150 + t47 * t151
-        + t48 * t152;
-    let t168 = t139 + t140 + t141 + p.m6 * (p.c6y * t113 - p.c6z * t112);
-    let t169 = p.i3yy + p.i4yy + p.m3 * (p.c3z * t54 - p.c3x * t55)
-        + p.m4 * (t67 * t69 + t68 * t70) + t103 + t104
-        + p.m5 * (t82 * t89 + t86 * t90 + t88 * t91) + t156 + t157 - t158
-        + p.m6 * (t117 * t122 + t118 * t127 + t119 * t132);
-    let t170 = p.i4yy + p.m4 * (p.c4z * t67 - p.c4x * t68) + t103 + t104
-        + p.m5 * (p.c5z * t6 * t82 - p.c5z * t7 * t86 + t88 * t92) + t156 + t157 - t158
-        + p.m6 * (t117 * t133 + t118 * t134 + t119 * t135);
-    let t171 = t98 + t99 + p.m5 * p.c5x * t86
-        + p.m6 * (t117 * t136 + t118 * t137 + t119 * t138) + t159 + t160 - t161;
-    let t172 = t142 + t143 - t144 + p.m6 * (p.c6y * t119 - p.c6z * t118);
-    let t173 = p.i4yy + p.m4 * (p.c4z * t69 - p.c4x * t70) + t103 + t104
-        + p.m5 * (p.c5z * t6 * t89 - p.c5z * t7 * t90 + t91 * t92) + t156 + t157 - t158
-        + p.m6 * (t122 * t133 + t127 * t134 + t132 * t135);
-    let t174 = t98 + t99 + p.m5 * p.c5x * t90 + t159 + t160 - t161
-        + p.m6 * (t122 * t136 + t127 * t137 + t132 * t138);
-    let t175 = t142 + t143 - t144 + p.m6 * (p.c6y * t132 - p.c6z * t127);
-    let t176 = t98 + t99 - p.m5 * p.c5x * p.c5z * t7 + t159 + t160 - t161
-        + p.m6 * (t133 * t136 + t134 * t137 + t135 * t138);
-    let t177 = t142 + t143 - t144 - p.o5x * p.m6 * p.c6y * t8 + p.o5x * p.m6 * p.c6z * t9
-        - p.o6x * p.m6 * p.c6y * t6 * t8 + p.o6x * p.m6 * p.c6z * t6 * t9
-        - p.m6 * p.c6x * p.c6y * t6 * t8 + p.m6 * p.c6x * p.c6z * t6 * t9
-        + p.m6 * p.c6y * p.c6y * t7 + p.m6 * p.c6z * p.c6z * t7;
-    let t178 = t148 + t149 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
-        - p.m6 * p.c6x * p.c6y * t9 - p.m6 * p.c6x * p.c6z * t8;
+    let t0 = q1.sin();
+    let t1 = q2.cos();
+    let t2 = q2.sin();
+    let t3 = q3.cos();
+    let t4 = q3.sin();
+    let t5 = q4.cos();
+    let t6 = q4.sin();
+    let t7 = q5.cos();
+    let t8 = q5.sin();
+    let t9 = q6.cos();
+    let t10 = q6.sin();
+    let t11 = q1.cos();
+    let t12 = -t0;
+    let t13 = t0;
+    let t14 = t1 * t11;
+    let t15 = t2 * t11;
+    let t16 = t1 * t13;
+    let t17 = t2 * t13;
+    let t18 = -t2;
+    let t19 = t1;
+    let t20 = p.o1z + p.o2z;
+    let t21 = t3 * t14 - t4 * t15;
+    let t22 = t4 * t14 + t3 * t15;
+    let t23 = p.o3x * t14;
+    let t24 = t3 * t16 - t4 * t17;
+    let t25 = t4 * t16 + t3 * t17;
+    let t26 = p.o3x * t16;
+    let t27 = t3 * t18 - t4 * t19;
+    let t28 = t4 * t18 + t3 * t19;
+    let t29 = t20 + p.o3x * t18;
+    let t30 = t5 * t21 - t6 * t22;
+    let t31 = t6 * t21 + t5 * t22;
+    let t32 = t23 + p.o4x * t21 + p.o4z * t22;
+    let t33 = t5 * t24 - t6 * t25;
+    let t34 = t6 * t24 + t5 * t25;
+    let t35 = t26 + p.o4x * t24 + p.o4z * t25;
+    let t36 = t5 * t27 - t6 * t28;
+    let t37 = t6 * t27 + t5 * t28;
+    let t38 = t29 + p.o4x * t27 + p.o4z * t28;
+    let t39 = t7 * t30 + t8 * t12;
+    let t40 = t7 * t12 - t8 * t30;
+    let t41 = t32 + p.o5x * t30;
+    let t42 = t7 * t33 + t8 * t11;
+    let t43 = t7 * t11 - t8 * t33;
+    let t44 = t35 + p.o5x * t33;
+    let t45 = t7 * t36;
+    let t46 = -t8 * t36;
+    let t47 = t38 + p.o5x * t36;
+    let t48 = t9 * t40 + t10 * t31;
+    let t49 = t9 * t31 - t10 * t40;
+    let t50 = t41 + p.o6x * t39;
+    let t51 = t9 * t43 + t10 * t34;
+    let t52 = t9 * t34 - t10 * t43;
+    let t53 = t44 + p.o6x * t42;
+    let t54 = t9 * t46 + t10 * t37;
+    let t55 = t9 * t37 - t10 * t46;
+    let t56 = t47 + p.o6x * t45;
+    let t57 = p.c1x * t11 + p.c1y * t12;
+    let t58 = p.c1x * t13 + p.c1y * t11;
+    let t59 = p.o1z + p.c1z;
+    let t60 = -t11 * t20;
+    let t61 = t12 * t20;
+    let t62 = p.c2x * t14 + p.c2y * t12 + p.c2z * t15;
+    let t63 = p.c2x * t16 + p.c2y * t11 + p.c2z * t17;
+    let t64 = t20 + p.c2x * t18 + p.c2z * t19;
+    let t65 = p.i2xx * t14 + p.i2xy * t12 + p.i2xz * t15;
+    let t66 = p.i2xy * t14 + p.i2yy * t12 + p.i2yz * t15;
+    let t67 = p.i2xz * t14 + p.i2yz * t12 + p.i2zz * t15;
+    let t68 = p.i2xx * t16 + p.i2xy * t11 + p.i2xz * t17;
+    let t69 = p.i2xz * t16 + p.i2yz * t11 + p.i2zz * t17;
+    let t70 = p.m2 * t62;
+    let t71 = p.m2 * t63;
+    let t72 = p.m2 * t64;
+    let t73 = p.m2 * (t62 * t62 + t63 * t63 + t64 * t64);
+    let t74 = -t11 * t29;
+    let t75 = t12 * t29;
+    let t76 = t11 * t23 - t12 * t26;
+    let t77 = t23 + p.c3x * t21 + p.c3y * t12 + p.c3z * t22;
+    let t78 = t26 + p.c3x * t24 + p.c3y * t11 + p.c3z * t25;
+    let t79 = t29 + p.c3x * t27 + p.c3z * t28;
+    let t80 = p.i3xx * t21 + p.i3xy * t12 + p.i3xz * t22;
+    let t81 = p.i3xy * t21 + p.i3yy * t12 + p.i3yz * t22;
+    let t82 = p.i3xz * t21 + p.i3yz * t12 + p.i3zz * t22;
+    let t83 = p.i3xx * t24 + p.i3xy * t11 + p.i3xz * t25;
+    let t84 = p.i3xz * t24 + p.i3yz * t11 + p.i3zz * t25;
+    let t85 = p.m3 * t77;
+    let t86 = p.m3 * t78;
+    let t87 = p.m3 * t79;
+    let t88 = p.m3 * (t77 * t77 + t78 * t78 + t79 * t79);
+    let t89 = -t11 * t38;
+    let t90 = t12 * t38;
+    let t91 = t11 * t32 - t12 * t35;
+    let t92 = t32 + p.c4x * t30 + p.c4y * t12 + p.c4z * t31;
+    let t93 = t35 + p.c4x * t33 + p.c4y * t11 + p.c4z * t34;
+    let t94 = t38 + p.c4x * t36 + p.c4z * t37;
+    let t95 = p.i4xx * t30 + p.i4xy * t12 + p.i4xz * t31;
+    let t96 = p.i4xy * t30 + p.i4yy * t12 + p.i4yz * t31;
+    let t97 = p.i4xz * t30 + p.i4yz * t12 + p.i4zz * t31;
+    let t98 = p.i4xx * t33 + p.i4xy * t11 + p.i4xz * t34;
+    let t99 = p.i4xz * t33 + p.i4yz * t11 + p.i4zz * t34;
+    let t100 = p.m4 * t92;
+    let t101 = p.m4 * t93;
+    let t102 = p.m4 * t94;
+    let t103 = p.m4 * (t92 * t92 + t93 * t93 + t94 * t94);
+    let t104 = t37 * t44 - t34 * t47;
+    let t105 = t31 * t47 - t37 * t41;
+    let t106 = t34 * t41 - t31 * t44;
+    let t107 = t41 + p.c5x * t39 + p.c5z * t31;
+    let t108 = t44 + p.c5x * t42 + p.c5z * t34;
+    let t109 = t47 + p.c5x * t45 + p.c5z * t37;
+    let t110 = p.i5xx * t39 + p.i5xy * t40 + p.i5xz * t31;
+    let t111 = p.i5xy * t39 + p.i5yy * t40 + p.i5yz * t31;
+    let t112 = p.i5xz * t39 + p.i5yz * t40 + p.i5zz * t31;
+    let t113 = p.i5xx * t42 + p.i5xy * t43 + p.i5xz * t34;
+    let t114 = p.i5xy * t42 + p.i5yy * t43 + p.i5yz * t34;
+    let t115 = p.i5xz * t42 + p.i5yz * t43 + p.i5zz * t34;
+    let t116 = p.m5 * t107;
+    let t117 = p.m5 * t108;
+    let t118 = p.m5 * t109;
+    let t119 = p.m5 * (t107 * t107 + t108 * t108 + t109 * t109);
+    let t120 = t45 * t53 - t42 * t56;
+    let t121 = t39 * t56 - t45 * t50;
+    let t122 = t42 * t50 - t39 * t53;
+    let t123 = t50 + p.c6x * t39 + p.c6y * t48 + p.c6z * t49;
+    let t124 = t53 + p.c6x * t42 + p.c6y * t51 + p.c6z * t52;
+    let t125 = t56 + p.c6x * t45 + p.c6y * t54 + p.c6z * t55;
+    let t126 = p.i6xx * t39 + p.i6xy * t48 + p.i6xz * t49;
+    let t127 = p.i6xy * t39 + p.i6yy * t48 + p.i6yz * t49;
+    let t128 = p.i6xz * t39 + p.i6yz * t48 + p.i6zz * t49;
+    let t129 = p.i6xx * t42 + p.i6xy * t51 + p.i6xz * t52;
+    let t130 = p.i6xy * t42 + p.i6yy * t51 + p.i6yz * t52;
+    let t131 = p.i6xz * t42 + p.i6yz * t51 + p.i6zz * t52;
+    let t132 = p.m6 * t123;
+    let t133 = p.m6 * t124;
+    let t134 = p.m6 * t125;
+    let t135 = p.m6 * (t123 * t123 + t124 * t124 + t125 * t125);
+    let t136 = (t39 * t126 + t48 * t127 + t49 * t128) - t123 * t132 + t135;
+    let t137 = (t42 * t126 + t51 * t127 + t52 * t128) - t124 * t132;
+    let t138 = (t45 * t126 + t54 * t127 + t55 * t128) - t125 * t132;
+    let t139 = (t42 * t129 + t51 * t130 + t52 * t131) + t135 - t124 * t133;
+    let t140 = (t45 * t129 + t54 * t130 + t55 * t131) - t125 * t133;
+    let t141 = (t45 * (p.i6xx * t45 + p.i6xy * t54 + p.i6xz * t55)
+        + t54 * (p.i6xy * t45 + p.i6yy * t54 + p.i6yz * t55)
+        + t55 * (p.i6xz * t45 + p.i6yz * t54 + p.i6zz * t55)) + t135 - t125 * t134;
+    let t142 = t39 * t136 + t42 * t137 + t45 * t138 + t122 * t133 - t121 * t134;
+    let t143 = t39 * t137 + t42 * t139 + t45 * t140 + t120 * t134 - t122 * t132;
+    let t144 = t39 * t138 + t42 * t140 + t45 * t141 + t121 * t132 - t120 * t133;
+    let t145 = p.m6 * t120 - t45 * t133 + t42 * t134;
+    let t146 = p.m6 * t121 - t39 * t134 + t45 * t132;
+    let t147 = p.m6 * t122 - t42 * t132 + t39 * t133;
+    let t148 = p.m5 + p.m6;
+    let t149 = t116 + t132;
+    let t150 = t117 + t133;
+    let t151 = t118 + t134;
+    let t152 = ((t39 * t110 + t40 * t111 + t31 * t112) - t107 * t116 + t119) + t136;
+    let t153 = ((t42 * t110 + t43 * t111 + t34 * t112) - t108 * t116) + t137;
+    let t154 = ((t45 * t110 + t46 * t111 + t37 * t112) - t109 * t116) + t138;
+    let t155 = ((t42 * t113 + t43 * t114 + t34 * t115) + t119 - t108 * t117) + t139;
+    let t156 = ((t45 * t113 + t46 * t114 + t37 * t115) - t109 * t117) + t140;
+    let t157 = ((t45 * (p.i5xx * t45 + p.i5xy * t46 + p.i5xz * t37)
+        + t46 * (p.i5xy * t45 + p.i5yy * t46 + p.i5yz * t37)
+        + t37 * (p.i5xz * t45 + p.i5yz * t46 + p.i5zz * t37)) + t119 - t109 * t118)
+        + t141;
+    let t158 = t31 * t152 + t34 * t153 + t37 * t154 + t106 * t150 - t105 * t151;
+    let t159 = t31 * t153 + t34 * t155 + t37 * t156 + t104 * t151 - t106 * t149;
+    let t160 = t31 * t154 + t34 * t156 + t37 * t157 + t105 * t149 - t104 * t150;
+    let t161 = t104 * t148 - t37 * t150 + t34 * t151;
+    let t162 = t105 * t148 - t31 * t151 + t37 * t149;
+    let t163 = t106 * t148 - t34 * t149 + t31 * t150;
+    let t164 = p.m4 + t148;
+    let t165 = t100 + t149;
+    let t166 = t101 + t150;
+    let t167 = t102 + t151;
+    let t168 = ((t30 * t95 + t12 * t96 + t31 * t97) - t92 * t100 + t103) + t152;
+    let t169 = ((t33 * t95 + t11 * t96 + t34 * t97) - t93 * t100) + t153;
+    let t170 = ((t36 * t95 + t37 * t97) - t94 * t100) + t154;
+    let t171 = ((t33 * t98 + t11 * (p.i4xy * t33 + p.i4yy * t11 + p.i4yz * t34)
+        + t34 * t99) + t103 - t93 * t101) + t155;
+    let t172 = ((t36 * t98 + t37 * t99) - t94 * t101) + t156;
+    let t173 = t12 * t170 + t11 * t172 + t90 * t165 - t89 * t166;
+    let t174 = t89 * t164 + t11 * t167;
+    let t175 = t90 * t164 - t12 * t167;
+    let t176 = t91 * t164 - t11 * t165 + t12 * t166;
+    let t177 = p.m3 + t164;
+    let t178 = t85 + t165;
+    let t179 = t86 + t166;
+    let t180 = t87 + t167;
+    let t181 = ((t21 * t80 + t12 * t81 + t22 * t82) - t77 * t85 + t88) + t168;
+    let t182 = ((t24 * t80 + t11 * t81 + t25 * t82) - t78 * t85) + t169;
+    let t183 = ((t27 * t80 + t28 * t82) - t79 * t85) + t170;
+    let t184 = ((t24 * t83 + t11 * (p.i3xy * t24 + p.i3yy * t11 + p.i3yz * t25)
+        + t25 * t84) + t88 - t78 * t86) + t171;
+    let t185 = ((t27 * t83 + t28 * t84) - t79 * t86) + t172;
+    let t186 = t12 * t183 + t11 * t185 + t75 * t178 - t74 * t179;
+    let t187 = t74 * t177 + t11 * t180;
+    let t188 = t75 * t177 - t12 * t180;
+    let t189 = p.m2 + t177;
+    let t190 = t72 + t180;
+    let t191 = ((t16 * t65 + t11 * t66 + t17 * t67) - t63 * t70) + t182;
+    let t192 = t12 * (((t18 * t65 + t19 * t67) - t64 * t70) + t183)
+        + t11 * (((t18 * t68 + t19 * t69) - t64 * t71) + t185) + t61 * (t70 + t178)
+        - t60 * (t71 + t179);
+    let t193 = t12 * (t12 * t181 + t11 * t182 + t76 * t179 - t75 * t180);
+    let t194 = t11 * (t12 * t182 + t11 * t184 + t74 * t180 - t76 * t178);
+    let t195 = t193 + t194 + t60 * t187 + t61 * t188;
+    let t196 = t12 * (t12 * t168 + t11 * t169 + t91 * t166 - t90 * t167);
+    let t197 = t11 * (t12 * t169 + t11 * t171 + t89 * t167 - t91 * t165);
+    let t198 = t196 + t197 + t60 * t174 + t61 * t175;
+    let t199 = t12 * t158;
+    let t200 = t11 * t159;
+    let t201 = t199 + t200 + t60 * t161 + t61 * t162;
+    let t202 = t12 * t142;
+    let t203 = t11 * t143;
+    let t204 = t202 + t203 + t60 * t145 + t61 * t146;
+    let t205 = t196 + t197 + t74 * t174 + t75 * t175 + t76 * t176;
+    let t206 = t199 + t200 + t74 * t161 + t75 * t162 + t76 * t163;
+    let t207 = t202 + t203 + t74 * t145 + t75 * t146 + t76 * t147;
+    let t208 = t199 + t200 + t89 * t161 + t90 * t162 + t91 * t163;
+    let t209 = t202 + t203 + t89 * t145 + t90 * t146 + t91 * t147;
+    let t210 = t31 * t142 + t34 * t143 + t37 * t144 + t104 * t145 + t105 * t146
+        + t106 * t147;
     [
-        (p.i1zz + p.m1 * (p.c1y * p.c1y + p.c1x * p.c1x)
-            + p.m2 * (p.c2y * p.c2y * t0 * t0 + t50 * t50 + p.c2y * p.c2y * t1 * t1)
-            - t1 * (p.i2xz * t0 - p.i2xx * t1) + t0 * (p.i2zz * t0 - p.i2xz * t1)
-            + p.m3 * (t51 * t51 + t52 * t52 + t53 * t53)
-            + t12 * (p.i3xx * t12 + p.i3xz * t10) + t10 * (p.i3xz * t12 + p.i3zz * t10)
-            + p.m4 * (t58 * t58 + t59 * t59 + t60 * t60)
-            + t25 * (p.i4xx * t25 + p.i4xz * t14) + t14 * (p.i4xz * t25 + p.i4zz * t14)
-            + p.m5 * (t76 * t76 + t77 * t77 + t78 * t78)
-            + t37 * (p.i5xx * t37 + p.i5xy * t38 + p.i5xz * t14)
-            + t38 * (p.i5xy * t37 + p.i5yy * t38 + p.i5yz * t14)
-            + t14 * (t93 + t94 + t95) + p.m6 * (t111 * t111 + t112 * t112 + t113 * t113)
-            + t37 * (t139 + t140 + t141)
-            + t47 * (p.i6xy * t37 + p.i6yy * t47 + p.i6yz * t48)
-            + t48 * (p.i6xz * t37 + p.i6yz * t47 + p.i6zz * t48)) * v[0] + t164 * v[1]
-            + t165 * v[2] + t166 * v[3] + t167 * v[4] + t168 * v[5],
-        t164 * v[0]
-            + (p.i2yy + p.i3yy + p.i4yy + p.m2 * (p.c2z * p.c2z + p.c2x * p.c2x)
-                + p.m3 * (t54 * t54 + t55 * t55) + p.m4 * (t67 * t67 + t68 * t68)
-                + p.m5 * (t82 * t82 + t86 * t86 + t88 * t88) + t103 + t104
-                + p.m6 * (t117 * t117 + t118 * t118 + t119 * t119) + t156 + t157 - t158)
-                * v[1] + t169 * v[2] + t170 * v[3] + t171 * v[4] + t172 * v[5],
-        t165 * v[0] + t169 * v[1]
-            + (p.i3yy + p.i4yy + p.m3 * (p.c3z * p.c3z + p.c3x * p.c3x)
-                + p.m4 * (t69 * t69 + t70 * t70) + t103 + t104
-                + p.m5 * (t89 * t89 + t90 * t90 + t91 * t91) + t156 + t157 - t158
-                + p.m6 * (t122 * t122 + t127 * t127 + t132 * t132)) * v[2] + t173 * v[3]
-            + t174 * v[4] + t175 * v[5],
-        t166 * v[0] + t170 * v[1] + t173 * v[2]
-            + (p.i4yy + p.m4 * (p.c4z * p.c4z + p.c4x * p.c4x) + t103 + t104
-                + p.m5 * (p.c5z * p.c5z * t6 * t6 + p.c5z * p.c5z * t7 * t7 + t92 * t92)
-                + t156 + t157 - t158 + p.m6 * (t133 * t133 + t134 * t134 + t135 * t135))
-                * v[3] + t176 * v[4] + t177 * v[5],
-        t167 * v[0] + t171 * v[1] + t174 * v[2] + t176 * v[3]
-            + (p.i5zz + p.i6zz + p.m5 * p.c5x * p.c5x
-                + t9
-                    * (t9 * (p.i6yy - p.i6zz + p.m6 * (t162 - t163))
-                        + 2.0 * t8 * (p.i6yz - p.m6 * p.c6y * p.c6z))
-                + p.m6 * (t163 + p.c6x * p.c6x + p.o6x * (p.o6x + 2.0 * p.c6x))) * v[4]
-            + t178 * v[5],
-        t168 * v[0] + t172 * v[1] + t175 * v[2] + t177 * v[3] + t178 * v[4]
-            + (p.i6xx + p.m6 * (t162 + t163)) * v[5],
+        ((p.i1zz + p.m1 * (t57 * t57 + t58 * t58 + t59 * t59) - t59 * (p.m1 * t59))
+            + (((t18 * (p.i2xx * t18 + p.i2xz * t19)
+                + t19 * (p.i2xz * t18 + p.i2zz * t19)) + t73 - t64 * t72)
+                + (((t27 * (p.i3xx * t27 + p.i3xz * t28)
+                    + t28 * (p.i3xz * t27 + p.i3zz * t28)) + t88 - t79 * t87)
+                    + (((t36 * (p.i4xx * t36 + p.i4xz * t37)
+                        + t37 * (p.i4xz * t36 + p.i4zz * t37)) + t103 - t94 * t102)
+                        + t157)))) * v[0] + t192 * v[1] + t186 * v[2] + t173 * v[3]
+            + t160 * v[4] + t144 * v[5],
+        t192 * v[0]
+            + (t12
+                * (t12 * (((t14 * t65 + t12 * t66 + t15 * t67) - t62 * t70 + t73) + t181)
+                    + t11 * t191 - t61 * t190)
+                + t11
+                    * (t12 * t191
+                        + t11
+                            * (((t16 * t68
+                                + t11 * (p.i2xy * t16 + p.i2yy * t11 + p.i2yz * t17)
+                                + t17 * t69) + t73 - t63 * t71) + t184) + t60 * t190)
+                + t60 * (t60 * t189 + t11 * t190) + t61 * (t61 * t189 - t12 * t190))
+                * v[1] + t195 * v[2] + t198 * v[3] + t201 * v[4] + t204 * v[5],
+        t186 * v[0] + t195 * v[1]
+            + (t193 + t194 + t74 * t187 + t75 * t188
+                + t76 * (t76 * t177 - t11 * t178 + t12 * t179)) * v[2] + t205 * v[3]
+            + t206 * v[4] + t207 * v[5],
+        t173 * v[0] + t198 * v[1] + t205 * v[2]
+            + (t196 + t197 + t89 * t174 + t90 * t175 + t91 * t176) * v[3] + t208 * v[4]
+            + t209 * v[5],
+        t160 * v[0] + t201 * v[1] + t206 * v[2] + t208 * v[3]
+            + (t31 * t158 + t34 * t159 + t37 * t160 + t104 * t161 + t105 * t162
+                + t106 * t163) * v[4] + t210 * v[5],
+        t144 * v[0] + t204 * v[1] + t207 * v[2] + t209 * v[3] + t210 * v[4]
+            + (p.i6xx + p.m6 * (p.c6z * p.c6z + p.c6y * p.c6y)) * v[5],
     ]
 }
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
@@ -3262,6 +2490,7 @@ pub fn state_matrices(
     p: &Params,
     x: &[f64; STATE],
 ) -> ([[f64; STATE]; STATE], [[f64; DOF]; STATE]) {
+    let q1 = x[0];
     let q2 = x[1];
     let q3 = x[2];
     let q4 = x[3];
@@ -3273,1353 +2502,924 @@ pub fn state_matrices(
     let dq4 = x[9];
     let dq5 = x[10];
     let dq6 = x[11];
-    let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = t0 * t2;
-    let t11 = t1 * t3;
-    let t12 = t10 - t11;
-    let t13 = p.o3x * t0;
-    let t14 = -t0 * t3 - t1 * t2;
-    let t15 = p.o3x * t1;
-    let t16 = p.o4x * t2;
-    let t17 = p.o4z * t3;
-    let t18 = t0 * t2 * t4;
-    let t19 = t0 * t3 * t5;
-    let t20 = t1 * t2 * t5;
-    let t21 = t1 * t3 * t4;
-    let t22 = t18 - t19 - t20 - t21;
-    let t23 = t0 * t2 * t5;
-    let t24 = t0 * t3 * t4;
-    let t25 = t1 * t2 * t4;
-    let t26 = t1 * t3 * t5;
-    let t27 = t23 + t24 + t25 - t26;
-    let t28 = p.o4x * t0 * t2;
-    let t29 = p.o4x * t1 * t3;
-    let t30 = p.o4z * t0 * t3;
-    let t31 = p.o4z * t1 * t2;
-    let t32 = t13 + t28 - t29 + t30 + t31;
-    let t33 = t26 - t23 - t24 - t25;
-    let t34 = p.o4x * t0 * t3;
-    let t35 = p.o4x * t1 * t2;
-    let t36 = p.o4z * t0 * t2;
-    let t37 = p.o4z * t1 * t3;
-    let t38 = p.o2z - t15 - t34 - t35 + t36 - t37;
-    let t39 = t2 * t4 * t6;
-    let t40 = t3 * t5 * t6;
-    let t41 = t39 - t40;
-    let t42 = p.o5x * t2 * t4;
-    let t43 = p.o5x * t3 * t5;
-    let t44 = -t3 * t4 * t6 - t2 * t5 * t6;
-    let t45 = p.o5x * t2 * t5;
-    let t46 = p.o5x * t3 * t4;
-    let t47 = t0 * t2 * t4 * t6;
-    let t48 = t0 * t3 * t5 * t6;
-    let t49 = t1 * t2 * t5 * t6;
-    let t50 = t1 * t3 * t4 * t6;
-    let t51 = t47 - t48 - t49 - t50;
-    let t52 = t0 * t2 * t4 * t7;
-    let t53 = t0 * t3 * t5 * t7;
-    let t54 = t1 * t2 * t5 * t7;
-    let t55 = t1 * t3 * t4 * t7;
-    let t56 = t53 - t52 + t54 + t55;
-    let t57 = p.o5x * t0 * t2 * t4;
-    let t58 = p.o5x * t0 * t3 * t5;
-    let t59 = p.o5x * t1 * t2 * t5;
-    let t60 = p.o5x * t1 * t3 * t4;
-    let t61 = t13 + t28 - t29 + t30 + t31 + t57 - t58 - t59 - t60;
-    let t62 = t0 * t2 * t5 * t6;
-    let t63 = t0 * t3 * t4 * t6;
-    let t64 = t1 * t2 * t4 * t6;
-    let t65 = t1 * t3 * t5 * t6;
-    let t66 = t65 - t62 - t63 - t64;
-    let t67 = t0 * t2 * t5 * t7 + t0 * t3 * t4 * t7 + t1 * t2 * t4 * t7
-        - t1 * t3 * t5 * t7;
-    let t68 = p.o5x * t0 * t2 * t5;
-    let t69 = p.o5x * t0 * t3 * t4;
-    let t70 = p.o5x * t1 * t2 * t4;
-    let t71 = p.o5x * t1 * t3 * t5;
-    let t72 = p.o2z - t15 - t34 - t35 + t36 - t37 - t68 - t69 - t70 + t71;
-    let t73 = t2 * t4 * t7 * t8;
-    let t74 = t2 * t5 * t9;
-    let t75 = t3 * t4 * t9;
-    let t76 = t3 * t5 * t7 * t8;
-    let t77 = t74 - t73 + t75 + t76;
-    let t78 = t2 * t4 * t7 * t9;
-    let t79 = t2 * t5 * t8;
-    let t80 = t3 * t4 * t8;
-    let t81 = t3 * t5 * t7 * t9;
-    let t82 = t78 + t79 + t80 - t81;
-    let t83 = p.o6x * t2 * t4 * t6;
-    let t84 = p.o6x * t3 * t5 * t6;
-    let t85 = p.o3x + t16 + t17 + t42 - t43 + t83 - t84;
-    let t86 = t2 * t4 * t9;
-    let t87 = t2 * t5 * t7 * t8;
-    let t88 = t3 * t4 * t7 * t8;
-    let t89 = t3 * t5 * t9;
-    let t90 = t86 + t87 + t88 - t89;
-    let t91 = t2 * t4 * t8 - t2 * t5 * t7 * t9 - t3 * t4 * t7 * t9 - t3 * t5 * t8;
-    let t92 = p.o6x * t2 * t5 * t6;
-    let t93 = p.o6x * t3 * t4 * t6;
-    let t94 = p.o4z * t2 - p.o4x * t3 - t45 - t46 - t92 - t93;
-    let t95 = t0 * t2 * t4 * t7 * t8;
-    let t96 = t0 * t2 * t5 * t9;
-    let t97 = t0 * t3 * t4 * t9;
-    let t98 = t0 * t3 * t5 * t7 * t8;
-    let t99 = t1 * t2 * t4 * t9;
-    let t100 = t1 * t2 * t5 * t7 * t8;
-    let t101 = t1 * t3 * t4 * t7 * t8;
-    let t102 = t1 * t3 * t5 * t9;
-    let t103 = t96 - t95 + t97 + t98 + t99 + t100 + t101 - t102;
-    let t104 = t0 * t2 * t4 * t7 * t9;
-    let t105 = t0 * t2 * t5 * t8;
-    let t106 = t0 * t3 * t4 * t8;
-    let t107 = t0 * t3 * t5 * t7 * t9;
-    let t108 = t1 * t2 * t4 * t8;
-    let t109 = t1 * t2 * t5 * t7 * t9;
-    let t110 = t1 * t3 * t4 * t7 * t9;
-    let t111 = t1 * t3 * t5 * t8;
-    let t112 = t104 + t105 + t106 - t107 + t108 - t109 - t110 - t111;
-    let t113 = p.o6x * t0 * t2 * t4 * t6;
-    let t114 = p.o6x * t0 * t3 * t5 * t6;
-    let t115 = p.o6x * t1 * t2 * t5 * t6;
-    let t116 = p.o6x * t1 * t3 * t4 * t6;
-    let t117 = t13 + t28 - t29 + t30 + t31 + t57 - t58 - t59 - t60 + t113 - t114 - t115
-        - t116;
-    let t118 = t0 * t2 * t4 * t9;
-    let t119 = t0 * t2 * t5 * t7 * t8;
-    let t120 = t0 * t3 * t4 * t7 * t8;
-    let t121 = t0 * t3 * t5 * t9;
-    let t122 = t1 * t2 * t4 * t7 * t8;
-    let t123 = t1 * t2 * t5 * t9;
-    let t124 = t1 * t3 * t4 * t9;
-    let t125 = t1 * t3 * t5 * t7 * t8;
-    let t126 = t118 + t119 + t120 - t121 + t122 - t123 - t124 - t125;
-    let t127 = t0 * t2 * t4 * t8 - t0 * t2 * t5 * t7 * t9 - t0 * t3 * t4 * t7 * t9
-        - t0 * t3 * t5 * t8 - t1 * t2 * t4 * t7 * t9 - t1 * t2 * t5 * t8
-        - t1 * t3 * t4 * t8 + t1 * t3 * t5 * t7 * t9;
-    let t128 = p.o6x * t0 * t2 * t5 * t6;
-    let t129 = p.o6x * t0 * t3 * t4 * t6;
-    let t130 = p.o6x * t1 * t2 * t4 * t6;
-    let t131 = p.o6x * t1 * t3 * t5 * t6;
-    let t132 = p.o2z - t15 - t34 - t35 + t36 - t37 - t68 - t69 - t70 + t71 - t128 - t129
-        - t130 + t131;
-    let t133 = p.c2x * t0 + p.c2z * t1;
-    let t134 = p.i2xz * t0;
-    let t135 = t134 - p.i2xx * t1;
-    let t136 = p.i2xz * t1;
-    let t137 = p.i2zz * t0 - t136;
-    let t138 = p.c3y * t1 * t3 - p.c3y * t0 * t2;
-    let t139 = t13 + p.c3x * t0 * t2 - p.c3x * t1 * t3 + p.c3z * t0 * t3
-        + p.c3z * t1 * t2;
-    let t140 = p.c3y * t0 * t3;
-    let t141 = p.c3y * t1 * t2;
-    let t142 = -t140 - t141;
-    let t143 = p.c3z + p.o3x * t3;
-    let t144 = -p.c3x - p.o3x * t2;
-    let t145 = p.i3xx * t14 + p.i3xz * t12;
-    let t146 = p.i3xy * t14;
-    let t147 = p.i3yz * t12;
-    let t148 = p.i3xz * t14;
-    let t149 = t148 + p.i3zz * t12;
-    let t150 = t22 * t32;
-    let t151 = t33 * t38;
-    let t152 = p.c4x + t150 + t151;
-    let t153 = p.c4z + t27 * t32 + t22 * t38;
-    let t154 = p.c4y * t0 * t3 * t5 - p.c4y * t0 * t2 * t4 + p.c4y * t1 * t2 * t5
-        + p.c4y * t1 * t3 * t4;
-    let t155 = t22 * t152 - t33 * t153;
-    let t156 = p.c4y * t0 * t2 * t5;
-    let t157 = p.c4y * t0 * t3 * t4;
-    let t158 = p.c4y * t1 * t2 * t4;
-    let t159 = p.c4y * t1 * t3 * t5;
-    let t160 = t159 - t156 - t157 - t158;
-    let t161 = p.o3x * t2 * t4;
-    let t162 = p.o3x * t3 * t5;
-    let t163 = p.o4x * t4;
-    let t164 = p.o4z * t5;
-    let t165 = t161 - t162 + t163 - t164;
-    let t166 = p.o3x * t2 * t5;
-    let t167 = p.o3x * t3 * t4;
-    let t168 = p.o4x * t5;
-    let t169 = p.o4z * t4;
-    let t170 = t166 + t167 + t168 + t169;
-    let t171 = p.c4z + t166 + t167 + t168 + t169;
-    let t172 = t162 - p.c4x - t161 - t163 + t164;
-    let t173 = t163 - t164;
-    let t174 = t168 + t169;
-    let t175 = p.c4z + t168 + t169;
-    let t176 = t164 - p.c4x - t163;
-    let t177 = p.i4xx * t33 + p.i4xz * t22;
-    let t178 = p.i4xy * t33;
-    let t179 = p.i4yz * t22;
-    let t180 = p.i4xz * t33;
-    let t181 = t180 + p.i4zz * t22;
-    let t182 = t56 * t61 + t67 * t72;
-    let t183 = p.c5x + t51 * t61 + t66 * t72;
-    let t184 = p.c5z + t27 * t61 + t22 * t72;
-    let t185 = t67 * t184;
-    let t186 = t22 * t182;
-    let t187 = t185 - t186;
-    let t188 = t22 * t183 - t66 * t184;
-    let t189 = t66 * t182 - t67 * t183;
-    let t190 = p.o3x * t2 * t4 * t6;
-    let t191 = p.o3x * t3 * t5 * t6;
-    let t192 = p.o4x * t4 * t6;
-    let t193 = p.o4z * t5 * t6;
-    let t194 = p.o3x * t2 * t4 * t7;
-    let t195 = p.o3x * t3 * t5 * t7;
-    let t196 = p.o4x * t4 * t7;
-    let t197 = p.o4z * t5 * t7;
-    let t198 = p.o3x * t2 * t5 * t6;
-    let t199 = p.o3x * t3 * t4 * t6;
-    let t200 = p.o4x * t5 * t6;
-    let t201 = p.o4z * t4 * t6;
-    let t202 = p.c5z * t6;
-    let t203 = t198 + t199 + t200 + t201 + t202;
-    let t204 = p.o4x * t5 * t7;
-    let t205 = p.o4z * t4 * t7;
-    let t206 = p.c5z * t7;
-    let t207 = -p.o3x * t2 * t5 * t7 - p.o3x * t3 * t4 * t7 - t204 - t205 - t206;
-    let t208 = p.c5x * t6;
-    let t209 = t162 - p.o5x - t161 - t163 + t164 - t208;
-    let t210 = t200 + t201 + t202;
-    let t211 = -t204 - t205 - t206;
-    let t212 = t164 - p.o5x - t163 - t208;
-    let t213 = -p.o5x - t208;
-    let t214 = p.i5xy * t67;
-    let t215 = p.i5xx * t66 + t214 + p.i5xz * t22;
-    let t216 = p.i5xy * t66 + p.i5yy * t67 + p.i5yz * t22;
-    let t217 = p.i5xz * t66;
-    let t218 = p.i5yz * t67;
-    let t219 = p.i5zz * t22;
-    let t220 = t217 + t218 + t219;
-    let t221 = p.i5xy * t6;
-    let t222 = p.i5xx * t7 + t221;
-    let t223 = p.i5xy * t7;
-    let t224 = t223 + p.i5yy * t6;
-    let t225 = p.i5xz * t7;
-    let t226 = p.i5yz * t6;
-    let t227 = t225 + t226;
-    let t228 = t66 * t222;
-    let t229 = t67 * t224;
-    let t230 = t22 * t227;
-    let t231 = t7 * t222;
-    let t232 = t6 * t224;
-    let t233 = p.o6x * t7 * t7;
-    let t234 = p.o6x * t6 * t7 * t8;
-    let t235 = t112 * t117;
-    let t236 = p.o6x * t6 * t7 * t9;
-    let t237 = t127 * t132;
-    let t238 = t235 - t236 + t237;
-    let t239 = p.c6x + t51 * t117 + t233 + t66 * t132;
-    let t240 = p.c6y + t103 * t117 + t234 + t126 * t132;
-    let t241 = p.c6z + t235 - t236 + t237;
-    let t242 = t126 * t241 - t127 * t240;
-    let t243 = t127 * t239;
-    let t244 = t243 - t66 * t241;
-    let t245 = t66 * t240 - t126 * t239;
-    let t246 = t82 * t85;
-    let t247 = t91 * t94;
-    let t248 = t246 - t236 + t247;
-    let t249 = p.c6x + t233 + t41 * t85 + t44 * t94;
-    let t250 = p.c6y + t234 + t77 * t85 + t90 * t94;
-    let t251 = p.c6z - t236 + t246 + t247;
-    let t252 = t6 * t8 * t251 + t6 * t9 * t250;
-    let t253 = t6 * t9 * t249;
-    let t254 = -t253 - t7 * t251;
-    let t255 = t6 * t8 * t249;
-    let t256 = t7 * t250 - t255;
-    let t257 = p.c6y * t6 * t9;
-    let t258 = p.c6z * t6 * t8;
-    let t259 = t200 + t201 + t257 + t258;
-    let t260 = p.o4x * t4 * t9;
-    let t261 = p.o4x * t5 * t7 * t8;
-    let t262 = p.o4z * t4 * t7 * t8;
-    let t263 = p.o4z * t5 * t9;
-    let t264 = p.o5x * t9;
-    let t265 = p.o6x * t6 * t9;
-    let t266 = p.c6x * t6 * t9;
-    let t267 = p.c6z * t7;
-    let t268 = t263 - t260 - t261 - t262 - t264 - t265 - t266 - t267;
-    let t269 = p.o4x * t4 * t8;
-    let t270 = p.o4x * t5 * t7 * t9;
-    let t271 = p.o4z * t4 * t7 * t9;
-    let t272 = p.o4z * t5 * t8;
-    let t273 = p.o5x * t8;
-    let t274 = p.o6x * t6 * t8;
-    let t275 = p.c6x * t6 * t8;
-    let t276 = p.c6y * t7;
-    let t277 = t270 - t269 + t271 + t272 - t273 - t274 - t275 + t276;
-    let t278 = t257 + t258;
-    let t279 = -t264 - t265 - t266 - t267;
-    let t280 = t276 - t273 - t274 - t275;
-    let t281 = p.c6z * t9 - p.c6y * t8;
-    let t282 = p.o6x * t8;
-    let t283 = p.c6x * t8;
-    let t284 = t282 + t283;
-    let t285 = -p.o6x * t9 - p.c6x * t9;
-    let t286 = p.i6xx * t66;
-    let t287 = p.i6xy * t126;
-    let t288 = p.i6xz * t127;
-    let t289 = t286 + t287 + t288;
-    let t290 = p.i6yz * t127;
-    let t291 = p.i6xy * t66 + p.i6yy * t126 + t290;
-    let t292 = p.i6xz * t66 + p.i6yz * t126 + p.i6zz * t127;
-    let t293 = p.i6xx * t7;
-    let t294 = p.i6xy * t6 * t8;
-    let t295 = p.i6xz * t6 * t9;
-    let t296 = t293 + t294 - t295;
-    let t297 = p.i6yz * t6 * t9;
-    let t298 = p.i6xy * t7 + p.i6yy * t6 * t8 - t297;
-    let t299 = p.i6yz * t6 * t8;
-    let t300 = p.i6xz * t7 + t299 - p.i6zz * t6 * t9;
-    let t301 = p.i6xy * t9;
-    let t302 = p.i6xz * t8;
-    let t303 = t301 + t302;
-    let t304 = p.i6yz * t8;
-    let t305 = p.i6yy * t9 + t304;
-    let t306 = p.i6yz * t9;
-    let t307 = t306 + p.i6zz * t8;
-    let t308 = t66 * t296;
-    let t309 = t126 * t298;
-    let t310 = t127 * t300;
-    let t311 = t7 * t296;
-    let t312 = t6 * t8 * t298;
-    let t313 = t6 * t9 * t300;
-    let t314 = t7 * t303;
-    let t315 = t6 * t8 * t305;
-    let t316 = t6 * t9 * t307;
-    let t317 = p.c6z * p.c6z;
-    let t318 = p.c6y * p.c6y;
-    let t319 = p.c6y * t9 + p.c6z * t8;
-    let t320 = p.i6xy * t8;
-    let t321 = p.i6xz * t9;
-    let t322 = p.i6yy - p.i6zz + p.m6 * (t317 - t318);
-    let t323 = p.i6yz - p.m6 * p.c6y * p.c6z;
-    let t324 = t320 - t321;
-    let t325 = t7 * t324;
-    let t326 = p.i6xx * t6;
-    let t327 = t9 * t322 + 2.0 * t8 * t323;
-    let t328 = p.m2 * t133 * (p.c2z * t0 - p.c2x * t1);
-    let t329 = t0 * t135;
-    let t330 = t1 * (-t136 - p.i2xx * t0);
-    let t331 = t1 * t137;
-    let t332 = t0 * (-t134 - p.i2zz * t1);
-    let t333 = t140 + t141;
-    let t334 = t138 * t333;
-    let t335 = p.c3x * t1 * t2;
-    let t336 = p.c3x * t0 * t3;
-    let t337 = p.c3z * t1 * t3;
-    let t338 = p.c3z * t0 * t2;
-    let t339 = t138 * t142;
-    let t340 = p.m3
-        * (2.0 * t334 + 2.0 * t139 * (t338 - t15 - t335 - t336 - t337) + 2.0 * t339);
-    let t341 = t11 - t10;
-    let t342 = t145 * t341;
-    let t343 = t14 * (t148 + p.i3xx * t341);
-    let t344 = t14 * t149;
-    let t345 = t12 * (p.i3xz * t341 + p.i3zz * t14);
-    let t346 = t156 + t157 + t158 - t159;
-    let t347 = t154 * t346;
-    let t348 = t33 * t152;
-    let t349 = t32 * t33;
-    let t350 = t36 - t15 - t34 - t35 - t37;
-    let t351 = t19 - t18 + t20 + t21;
-    let t352 = t38 * t351;
-    let t353 = t29 - t13 - t28 - t30 - t31;
-    let t354 = t153 * t351;
-    let t355 = t154 * t160;
-    let t356 = p.m4
-        * (2.0 * t347
-            + 2.0 * t155
-                * (t348 + t22 * (t349 + t22 * t350 + t352 + t33 * t353) - t354
-                    - t33 * (t150 + t151 + t27 * t350 + t22 * t353)) + 2.0 * t355);
-    let t357 = t177 * t351;
-    let t358 = t33 * (t180 + p.i4xx * t351);
-    let t359 = t33 * t181;
-    let t360 = t22 * (p.i4xz * t351 + p.i4zz * t33);
-    let t361 = t52 - t53 - t54 - t55;
-    let t362 = t184 * t361;
-    let t363 = t22 * t61;
-    let t364 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
-    let t365 = t33 * t72;
-    let t366 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
-    let t367 = t363 + t27 * t364 + t365 + t22 * t366;
-    let t368 = t33 * t182;
-    let t369 = t61 * t67;
-    let t370 = t72 * t361;
-    let t371 = t369 + t56 * t364 + t370 + t67 * t366;
-    let t372 = t362 + t67 * t367 - t368 - t22 * t371;
-    let t373 = t33 * t183;
-    let t374 = t61 * t66;
-    let t375 = t48 - t47 + t49 + t50;
-    let t376 = t72 * t375;
-    let t377 = t374 + t51 * t364 + t376 + t66 * t366;
-    let t378 = t184 * t375;
-    let t379 = t373 + t22 * t377 - t378 - t66 * t367;
-    let t380 = t182 * t375;
-    let t381 = t183 * t361;
-    let t382 = t380 + t66 * t371 - t381 - t67 * t377;
-    let t383 = p.m5 * (2.0 * t187 * t372 + 2.0 * t188 * t379 + 2.0 * t189 * t382);
-    let t384 = t215 * t375;
-    let t385 = t66 * (p.i5xx * t375 + p.i5xy * t361 + p.i5xz * t33);
-    let t386 = t216 * t361;
-    let t387 = t67 * (p.i5xy * t375 + p.i5yy * t361 + p.i5yz * t33);
-    let t388 = t33 * t220;
-    let t389 = p.i5xz * t375;
-    let t390 = p.i5yz * t361;
-    let t391 = p.i5zz * t33;
-    let t392 = t22 * (t389 + t390 + t391);
-    let t393 = t95 - t96 - t97 - t98 - t99 - t100 - t101 + t102;
-    let t394 = t241 * t393;
-    let t395 = t117 * t127;
-    let t396 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130
-        + t131;
-    let t397 = t107 - t104 - t105 - t106 - t108 + t109 + t110 + t111;
-    let t398 = t132 * t397;
-    let t399 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115
-        + t116;
-    let t400 = t395 + t112 * t396 + t398 + t127 * t399;
-    let t401 = t240 * t397;
-    let t402 = t117 * t126;
-    let t403 = t132 * t393;
-    let t404 = t402 + t103 * t396 + t403 + t126 * t399;
-    let t405 = t394 + t126 * t400 - t401 - t127 * t404;
-    let t406 = t239 * t397;
-    let t407 = t66 * t117;
-    let t408 = t132 * t375;
-    let t409 = t407 + t51 * t396 + t408 + t66 * t399;
-    let t410 = t241 * t375;
-    let t411 = t406 + t127 * t409 - t410 - t66 * t400;
-    let t412 = t240 * t375;
-    let t413 = t239 * t393;
-    let t414 = t412 + t66 * t404 - t413 - t126 * t409;
-    let t415 = p.m6 * (2.0 * t242 * t405 + 2.0 * t244 * t411 + 2.0 * t245 * t414);
-    let t416 = t289 * t375;
-    let t417 = p.i6xx * t375;
-    let t418 = p.i6xy * t393;
-    let t419 = p.i6xz * t397;
-    let t420 = t66 * (t417 + t418 + t419);
-    let t421 = t291 * t393;
-    let t422 = t126 * (p.i6xy * t375 + p.i6yy * t393 + p.i6yz * t397);
-    let t423 = t292 * t397;
-    let t424 = t127 * (p.i6xz * t375 + p.i6yz * t393 + p.i6zz * t397);
-    let t425 = p.m3
-        * (2.0 * t334 + 2.0 * t339 + 2.0 * t139 * (t338 - t335 - t336 - t337));
-    let t426 = t36 - t34 - t35 - t37;
-    let t427 = t29 - t28 - t30 - t31;
-    let t428 = p.m4
-        * (2.0 * t347 + 2.0 * t355
-            + 2.0 * t155
-                * (t348 - t354 + t22 * (t349 + t352 + t22 * t426 + t33 * t427)
-                    - t33 * (t150 + t151 + t27 * t426 + t22 * t427)));
-    let t429 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
-    let t430 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
-    let t431 = t363 + t365 + t27 * t429 + t22 * t430;
-    let t432 = t369 + t370 + t56 * t429 + t67 * t430;
-    let t433 = t362 - t368 + t67 * t431 - t22 * t432;
-    let t434 = t374 + t376 + t51 * t429 + t66 * t430;
-    let t435 = t373 - t378 + t22 * t434 - t66 * t431;
-    let t436 = t380 - t381 + t66 * t432 - t67 * t434;
-    let t437 = p.m5 * (2.0 * t187 * t433 + 2.0 * t188 * t435 + 2.0 * t189 * t436);
-    let t438 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130 + t131;
-    let t439 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115 + t116;
-    let t440 = t395 + t398 + t112 * t438 + t127 * t439;
-    let t441 = t402 + t403 + t103 * t438 + t126 * t439;
-    let t442 = t394 - t401 + t126 * t440 - t127 * t441;
-    let t443 = t407 + t408 + t51 * t438 + t66 * t439;
-    let t444 = t406 - t410 + t127 * t443 - t66 * t440;
-    let t445 = t412 - t413 + t66 * t441 - t126 * t443;
-    let t446 = p.m6 * (2.0 * t242 * t442 + 2.0 * t244 * t444 + 2.0 * t245 * t445);
-    let t447 = p.m4
-        * (2.0 * t347 + 2.0 * t355
-            + 2.0 * t155 * (t348 - t354 + t22 * (t349 + t352) - t33 * (t150 + t151)));
-    let t448 = t71 - t68 - t69 - t70;
-    let t449 = t58 - t57 + t59 + t60;
-    let t450 = t363 + t365 + t27 * t448 + t22 * t449;
-    let t451 = t369 + t370 + t56 * t448 + t67 * t449;
-    let t452 = t362 - t368 + t67 * t450 - t22 * t451;
-    let t453 = t374 + t376 + t51 * t448 + t66 * t449;
-    let t454 = t373 - t378 + t22 * t453 - t66 * t450;
-    let t455 = t380 - t381 + t66 * t451 - t67 * t453;
-    let t456 = p.m5 * (2.0 * t187 * t452 + 2.0 * t188 * t454 + 2.0 * t189 * t455);
-    let t457 = t71 - t68 - t69 - t70 - t128 - t129 - t130 + t131;
-    let t458 = t58 - t57 + t59 + t60 - t113 + t114 + t115 + t116;
-    let t459 = t395 + t398 + t112 * t457 + t127 * t458;
-    let t460 = t402 + t403 + t103 * t457 + t126 * t458;
-    let t461 = t394 - t401 + t126 * t459 - t127 * t460;
-    let t462 = t407 + t408 + t51 * t457 + t66 * t458;
-    let t463 = t406 - t410 + t127 * t462 - t66 * t459;
-    let t464 = t412 - t413 + t66 * t460 - t126 * t462;
-    let t465 = p.m6 * (2.0 * t242 * t461 + 2.0 * t244 * t463 + 2.0 * t245 * t464);
-    let t466 = t62 + t63 + t64 - t65;
-    let t467 = t61 * t375 + t72 * t466;
-    let t468 = t184 * t466 - t22 * t467;
-    let t469 = t186 - t185;
-    let t470 = t66 * t467 - t183 * t466;
-    let t471 = p.m5 * (2.0 * t187 * t468 + 2.0 * t188 * t469 + 2.0 * t189 * t470);
-    let t472 = t67 * t215;
-    let t473 = t66 * (p.i5xx * t67 + p.i5xy * t466);
-    let t474 = t216 * t466;
-    let t475 = t67 * (t214 + p.i5yy * t466);
-    let t476 = p.i5xz * t67;
-    let t477 = p.i5yz * t466;
-    let t478 = t22 * (t476 + t477);
-    let t479 = t0 * t2 * t5 * t6 * t8 + t0 * t3 * t4 * t6 * t8 + t1 * t2 * t4 * t6 * t8
-        - t1 * t3 * t5 * t6 * t8;
-    let t480 = p.o6x * t0 * t3 * t5 * t7 - p.o6x * t0 * t2 * t4 * t7
-        + p.o6x * t1 * t2 * t5 * t7 + p.o6x * t1 * t3 * t4 * t7;
-    let t481 = p.o6x * t7 * t7 * t9;
-    let t482 = p.o6x * t6 * t6 * t9;
-    let t483 = t1 * t3 * t5 * t6 * t9 - t0 * t2 * t5 * t6 * t9 - t0 * t3 * t4 * t6 * t9
-        - t1 * t2 * t4 * t6 * t9;
-    let t484 = p.o6x * t0 * t2 * t5 * t7 + p.o6x * t0 * t3 * t4 * t7
-        + p.o6x * t1 * t2 * t4 * t7 - p.o6x * t1 * t3 * t5 * t7;
-    let t485 = t117
-        * (t0 * t2 * t4 * t6 * t9 - t0 * t3 * t5 * t6 * t9 - t1 * t2 * t5 * t6 * t9
-            - t1 * t3 * t4 * t6 * t9) + t112 * t480 + t481 - t482 + t132 * t483
-        + t127 * t484;
-    let t486 = p.o6x * t7 * t7 * t8;
-    let t487 = p.o6x * t6 * t6 * t8;
-    let t488 = t117
-        * (t0 * t3 * t5 * t6 * t8 - t0 * t2 * t4 * t6 * t8 + t1 * t2 * t5 * t6 * t8
-            + t1 * t3 * t4 * t6 * t8) + t103 * t480 - t486 + t487 + t132 * t479
-        + t126 * t484;
-    let t489 = t241 * t479 + t126 * t485 - t240 * t483 - t127 * t488;
-    let t490 = p.o6x * t6 * t7;
-    let t491 = t56 * t117 + t51 * t480 + 2.0 * t490 + t67 * t132 + t66 * t484;
-    let t492 = t239 * t483 + t127 * t491 - t67 * t241 - t66 * t485;
-    let t493 = t67 * t240 + t66 * t488 - t239 * t479 - t126 * t491;
-    let t494 = p.m6 * (2.0 * t242 * t489 + 2.0 * t244 * t492 + 2.0 * t245 * t493);
-    let t495 = t67 * t289;
-    let t496 = p.i6xx * t67;
-    let t497 = p.i6xy * t479;
-    let t498 = p.i6xz * t483;
-    let t499 = t66 * (t496 + t497 + t498);
-    let t500 = t291 * t479;
-    let t501 = t126 * (p.i6xy * t67 + p.i6yy * t479 + p.i6yz * t483);
-    let t502 = t292 * t483;
-    let t503 = t127 * (p.i6xz * t67 + p.i6yz * t479 + p.i6zz * t483);
-    let t504 = t121 - t118 - t119 - t120 - t122 + t123 + t124 + t125;
-    let t505 = t117 * t393 - t234 + t132 * t504;
-    let t506 = t127 * t241 + t126 * t505 - t240 * t504 - t127 * t238;
-    let t507 = t239 * t504 - t66 * t505;
-    let t508 = t66 * t238 - t243;
-    let t509 = p.m6 * (2.0 * t242 * t506 + 2.0 * t244 * t507 + 2.0 * t245 * t508);
-    let t510 = p.i6xy * t127;
-    let t511 = p.i6xz * t504;
-    let t512 = t66 * (t510 + t511);
-    let t513 = t127 * t291;
-    let t514 = t126 * (p.i6yy * t127 + p.i6yz * t504);
-    let t515 = t292 * t504;
-    let t516 = t127 * (t290 + p.i6zz * t504);
-    let t517 = p.i3xy * t341;
-    let t518 = p.i3yz * t14;
-    let t519 = t143 * t333;
-    let t520 = t138 * t144;
-    let t521 = p.i4xy * t351;
-    let t522 = p.i4yz * t33;
-    let t523 = t171 * t346;
-    let t524 = t154 * t172;
-    let t525 = t222 * t375;
-    let t526 = t224 * t361;
-    let t527 = t33 * t227;
-    let t528 = t296 * t375;
-    let t529 = t298 * t393;
-    let t530 = t300 * t397;
-    let t531 = p.m3 * (t519 + t520 + p.o3x * t2 * t138 + p.o3x * t3 * t142);
-    let t532 = t161 - t162;
-    let t533 = t166 + t167;
-    let t534 = p.m4 * (t523 + t524 + t154 * t532 + t160 * t533);
-    let t535 = t190 - t191;
-    let t536 = t195 - t194;
-    let t537 = p.m5
-        * (t203 * t433 + t187 * t535 + t207 * t435 + t188 * t536 + t209 * t436
-            + t189 * t533);
-    let t538 = t85 * t91;
-    let t539 = t94 * (t81 - t78 - t79 - t80);
-    let t540 = t43 - t16 - t17 - t42 - t83 + t84;
-    let t541 = t538 + t82 * t94 + t539 + t91 * t540;
-    let t542 = t85 * t90;
-    let t543 = t73 - t74 - t75 - t76;
-    let t544 = t94 * t543;
-    let t545 = t542 + t77 * t94 + t544 + t90 * t540;
-    let t546 = t6 * t8 * t541 + t6 * t9 * t545;
-    let t547 = t44 * t85;
-    let t548 = t94 * (t40 - t39);
-    let t549 = t547 + t41 * t94 + t548 + t44 * t540;
-    let t550 = -t6 * t9 * t549 - t7 * t541;
-    let t551 = t7 * t545 - t6 * t8 * t549;
-    let t552 = p.m6
-        * (t252 * t442 + t242 * t546 + t254 * t444 + t244 * t550 + t256 * t445
-            + t245 * t551);
-    let t553 = p.m4 * (t523 + t524 + t154 * t165 + t160 * t170);
-    let t554 = t190 - t191 + t192 - t193;
-    let t555 = t195 - t194 - t196 + t197;
-    let t556 = p.m5
-        * (t203 * t452 + t187 * t554 + t207 * t454 + t188 * t555 + t209 * t455
-            + t170 * t189);
-    let t557 = -t45 - t46 - t92 - t93;
-    let t558 = t43 - t42 - t83 + t84;
-    let t559 = t538 + t539 + t82 * t557 + t91 * t558;
-    let t560 = t542 + t544 + t77 * t557 + t90 * t558;
-    let t561 = t6 * t8 * t559 + t6 * t9 * t560;
-    let t562 = t547 + t548 + t41 * t557 + t44 * t558;
-    let t563 = -t6 * t9 * t562 - t7 * t559;
-    let t564 = t7 * t560 - t6 * t8 * t562;
-    let t565 = p.m6
-        * (t252 * t461 + t242 * t561 + t254 * t463 + t244 * t563 + t256 * t464
-            + t245 * t564);
-    let t566 = -t198 - t199 - t200 - t201 - t202;
-    let t567 = p.c5x * t7 * t189;
-    let t568 = p.m5
-        * (t203 * t468 + t187 * t207 + t207 * t469 + t188 * t566 + t209 * t470 + t567);
-    let t569 = t67 * t222;
-    let t570 = p.i5xx * t6 - t223;
-    let t571 = t66 * t570;
-    let t572 = t224 * t466;
-    let t573 = t221 - p.i5yy * t7;
-    let t574 = t67 * t573;
-    let t575 = p.i5xz * t6;
-    let t576 = p.i5yz * t7;
-    let t577 = t22 * (t575 - t576);
-    let t578 = p.o6x * t3 * t5 * t7 - p.o6x * t2 * t4 * t7;
-    let t579 = p.o6x * t2 * t5 * t7 + p.o6x * t3 * t4 * t7;
-    let t580 = t481 - t482 + t85 * (t2 * t4 * t6 * t9 - t3 * t5 * t6 * t9) + t82 * t578
-        + t94 * (-t2 * t5 * t6 * t9 - t3 * t4 * t6 * t9) + t91 * t579;
-    let t581 = t487 - t486 + t85 * (t3 * t5 * t6 * t8 - t2 * t4 * t6 * t8) + t77 * t578
-        + t94 * (t2 * t5 * t6 * t8 + t3 * t4 * t6 * t8) + t90 * t579;
-    let t582 = t6 * t8 * t580 - t7 * t8 * t251 - t7 * t9 * t250 + t6 * t9 * t581;
-    let t583 = 2.0 * t490 + (t3 * t5 * t7 - t2 * t4 * t7) * t85 + t41 * t578
-        + (t3 * t4 * t7 + t2 * t5 * t7) * t94 + t44 * t579;
-    let t584 = t7 * t9 * t249 - t6 * t9 * t583 - t6 * t251 - t7 * t580;
-    let t585 = t6 * t250 + t7 * t581 + t7 * t8 * t249 - t6 * t8 * t583;
-    let t586 = p.m6
-        * (t252 * t489 + t242 * t582 + t254 * t492 + t244 * t584 + t256 * t493
-            + t245 * t585);
-    let t587 = t67 * t296;
-    let t588 = p.i6xy * t7 * t8;
-    let t589 = p.i6xz * t7 * t9;
-    let t590 = t326 - t588 + t589;
-    let t591 = t66 * t590;
-    let t592 = t298 * t479;
-    let t593 = p.i6xy * t6 - p.i6yy * t7 * t8 + p.i6yz * t7 * t9;
-    let t594 = t126 * t593;
-    let t595 = t300 * t483;
-    let t596 = p.i6xz * t6 - p.i6yz * t7 * t8 + p.i6zz * t7 * t9;
-    let t597 = t127 * t596;
-    let t598 = t85 * t543 - t234 + t94 * (t89 - t86 - t87 - t88);
-    let t599 = t6 * t8 * t598 - t6 * t9 * t251 + t6 * t8 * t250 + t6 * t9 * t248;
-    let t600 = -t255 - t7 * t598;
-    let t601 = t253 + t7 * t248;
-    let t602 = p.m6
-        * (t252 * t506 + t242 * t599 + t254 * t507 + t244 * t600 + t256 * t508
-            + t245 * t601);
-    let t603 = p.i6xy * t6 * t9;
-    let t604 = p.i6xz * t6 * t8;
-    let t605 = -t603 - t604;
-    let t606 = t66 * t605;
-    let t607 = t127 * t298;
-    let t608 = -t299 - p.i6yy * t6 * t9;
-    let t609 = t126 * t608;
-    let t610 = t300 * t504;
-    let t611 = -t297 - p.i6zz * t6 * t8;
-    let t612 = t127 * t611;
-    let t613 = p.m3 * (p.c3z * t333 - p.c3x * t138);
-    let t614 = t175 * t346;
-    let t615 = t154 * t176;
-    let t616 = p.m4 * (t614 + t615);
-    let t617 = p.m5 * (t210 * t372 + t211 * t379 + t212 * t382);
-    let t618 = p.m6 * (t259 * t405 + t268 * t411 + t277 * t414);
-    let t619 = p.m4 * (t614 + t615 + t154 * t173 + t160 * t174);
-    let t620 = t192 - t193;
-    let t621 = t197 - t196;
-    let t622 = p.m5
-        * (t210 * t452 + t187 * t620 + t211 * t454 + t188 * t621 + t212 * t455
-            + t174 * t189);
-    let t623 = p.o4x * t5 * t9 - p.o4x * t4 * t7 * t8 + p.o4z * t4 * t9
-        + p.o4z * t5 * t7 * t8;
-    let t624 = p.o4x * t4 * t7 * t9 + p.o4x * t5 * t8 + p.o4z * t4 * t8
-        - p.o4z * t5 * t7 * t9;
-    let t625 = p.m6
-        * (t259 * t461 + t242 * t620 + t268 * t463 + t244 * t623 + t277 * t464
-            + t245 * t624);
-    let t626 = -t200 - t201 - t202;
-    let t627 = p.m5
-        * (t567 + t210 * t468 + t187 * t211 + t211 * t469 + t188 * t626 + t212 * t470);
-    let t628 = p.c6y * t7 * t9;
-    let t629 = p.c6z * t7 * t8;
-    let t630 = -t204 - t205 - t628 - t629;
-    let t631 = p.o6x * t7 * t9;
-    let t632 = p.c6x * t7 * t9;
-    let t633 = p.c6z * t6;
-    let t634 = t631 - p.o4x * t5 * t6 * t8 - p.o4z * t4 * t6 * t8 + t632 - t633;
-    let t635 = p.o6x * t7 * t8;
-    let t636 = p.c6x * t7 * t8;
-    let t637 = p.c6y * t6;
-    let t638 = p.o4x * t5 * t6 * t9 + p.o4z * t4 * t6 * t9 + t635 + t636 + t637;
-    let t639 = p.m6
-        * (t259 * t489 + t242 * t630 + t268 * t492 + t244 * t634 + t277 * t493
-            + t245 * t638);
-    let t640 = p.c6y * t6 * t8 - p.c6z * t6 * t9;
-    let t641 = t242 * t640;
-    let t642 = t270 - t269 + t271 + t272 - t273 - t274 - t275;
-    let t643 = t260 + t261 + t262 - t263 + t264 + t265 + t266;
-    let t644 = p.m6
-        * (t259 * t506 + t641 + t268 * t507 + t244 * t642 + t277 * t508 + t245 * t643);
-    let t645 = p.m4 * (p.c4z * t346 - p.c4x * t154);
-    let t646 = p.m5 * (p.c5z * t6 * t372 - p.c5z * t7 * t379 + t213 * t382);
-    let t647 = p.m6 * (t278 * t405 + t279 * t411 + t280 * t414);
-    let t648 = p.m5 * (p.c5z * t6 * t433 - p.c5z * t7 * t435 + t213 * t436);
-    let t649 = p.m6 * (t278 * t442 + t279 * t444 + t280 * t445);
-    let t650 = p.m5
-        * (t567 - p.c5z * t7 * t187 + p.c5z * t6 * t468 - p.c5z * t6 * t188
-            - p.c5z * t7 * t469 + t213 * t470);
-    let t651 = -t628 - t629;
-    let t652 = t631 + t632 - t633;
-    let t653 = t635 + t636 + t637;
-    let t654 = p.m6
-        * (t278 * t489 + t242 * t651 + t279 * t492 + t244 * t652 + t280 * t493
-            + t245 * t653);
-    let t655 = -t273 - t274 - t275;
-    let t656 = t264 + t265 + t266;
-    let t657 = p.m6
-        * (t641 + t278 * t506 + t279 * t507 + t244 * t655 + t280 * t508 + t245 * t656);
-    let t658 = p.m5 * p.c5x * t379;
-    let t659 = p.m6 * (t281 * t405 + t284 * t411 + t285 * t414);
-    let t660 = t303 * t375;
-    let t661 = t305 * t393;
-    let t662 = t307 * t397;
-    let t663 = p.m5 * p.c5x * t435;
-    let t664 = p.m6 * (t281 * t442 + t284 * t444 + t285 * t445);
-    let t665 = p.m5 * p.c5x * t454;
-    let t666 = p.m6 * (t281 * t461 + t284 * t463 + t285 * t464);
-    let t667 = -t282 - t283;
-    let t668 = p.m6
-        * (t281 * t506 + t242 * t319 + t284 * t507 + t244 * t285 + t285 * t508
-            + t245 * t667);
-    let t669 = t66 * t324;
-    let t670 = t127 * t305;
-    let t671 = p.i6yy * t8 - t306;
-    let t672 = t126 * t671;
-    let t673 = t307 * t504;
-    let t674 = t304 - p.i6zz * t9;
-    let t675 = t127 * t674;
-    let t676 = p.m6 * (p.c6y * t414 - p.c6z * t411);
-    let t677 = p.m6 * (p.c6y * t445 - p.c6z * t444);
-    let t678 = p.m6 * (p.c6y * t464 - p.c6z * t463);
-    let t679 = p.m6 * (p.c6y * t493 - p.c6z * t492);
-    let t680 = p.m3 * (2.0 * p.o3x * t2 * t143 + 2.0 * p.o3x * t3 * t144);
-    let t681 = p.m4 * (2.0 * t171 * t532 + 2.0 * t172 * t533);
-    let t682 = p.m5 * (2.0 * t203 * t535 + 2.0 * t207 * t536 + 2.0 * t209 * t533);
-    let t683 = p.m6 * (2.0 * t252 * t546 + 2.0 * t254 * t550 + 2.0 * t256 * t551);
-    let t684 = p.m4 * (2.0 * t165 * t171 + 2.0 * t170 * t172);
-    let t685 = p.m5 * (2.0 * t203 * t554 + 2.0 * t207 * t555 + 2.0 * t170 * t209);
-    let t686 = p.m6 * (2.0 * t252 * t561 + 2.0 * t254 * t563 + 2.0 * t256 * t564);
-    let t687 = p.c5x * t7 * t209;
-    let t688 = p.m5 * (2.0 * t203 * t207 + 2.0 * t207 * t566 + 2.0 * t687);
-    let t689 = t6 * t222;
-    let t690 = t7 * t570;
-    let t691 = t7 * t224;
-    let t692 = t6 * t573;
-    let t693 = p.m6 * (2.0 * t252 * t582 + 2.0 * t254 * t584 + 2.0 * t256 * t585);
-    let t694 = t6 * t296;
-    let t695 = t7 * t590;
-    let t696 = t7 * t8 * t298;
-    let t697 = t6 * t8 * t593;
-    let t698 = t7 * t9 * t300;
-    let t699 = t6 * t9 * t596;
-    let t700 = p.m6 * (2.0 * t252 * t599 + 2.0 * t254 * t600 + 2.0 * t256 * t601);
-    let t701 = t7 * t605;
-    let t702 = t6 * t9 * t298;
-    let t703 = t6 * t8 * t608;
-    let t704 = t6 * t8 * t300;
-    let t705 = t6 * t9 * t611;
-    let t706 = p.m4 * (t165 * t175 + t171 * t173 + t170 * t176 + t172 * t174);
-    let t707 = p.m5
-        * (t210 * t554 + t203 * t620 + t211 * t555 + t207 * t621 + t170 * t212
-            + t174 * t209);
-    let t708 = p.m6
-        * (t259 * t561 + t252 * t620 + t268 * t563 + t254 * t623 + t277 * t564
-            + t256 * t624);
-    let t709 = p.c5x * t7 * t212;
-    let t710 = p.m5
-        * (t687 + t207 * t210 + t203 * t211 + t211 * t566 + t207 * t626 + t709);
-    let t711 = p.m6
-        * (t259 * t582 + t252 * t630 + t268 * t584 + t254 * t634 + t277 * t585
-            + t256 * t638);
-    let t712 = t252 * t640;
-    let t713 = p.m6
-        * (t259 * t599 + t712 + t268 * t600 + t254 * t642 + t277 * t601 + t256 * t643);
-    let t714 = p.m4 * (p.c4z * t532 - p.c4x * t533);
-    let t715 = p.m5 * (p.c5z * t6 * t535 - p.c5z * t7 * t536 + t213 * t533);
-    let t716 = p.m6 * (t278 * t546 + t279 * t550 + t280 * t551);
-    let t717 = p.c5x * t7 * t213;
-    let t718 = p.m5 * (t687 - p.c5z * t7 * t203 - p.c5z * t7 * t566 + t717);
-    let t719 = p.m6
-        * (t278 * t582 + t252 * t651 + t279 * t584 + t254 * t652 + t280 * t585
-            + t256 * t653);
-    let t720 = p.m6
-        * (t712 + t278 * t599 + t279 * t600 + t254 * t655 + t280 * t601 + t256 * t656);
-    let t721 = p.m5 * p.c5x * t536;
-    let t722 = p.m6 * (t281 * t546 + t284 * t550 + t285 * t551);
-    let t723 = p.m5 * p.c5x * t555;
-    let t724 = p.m6 * (t281 * t561 + t284 * t563 + t285 * t564);
-    let t725 = t6 * t303;
-    let t726 = t7 * t8 * t305;
-    let t727 = t7 * t9 * t307;
-    let t728 = p.m6
-        * (t281 * t599 + t252 * t319 + t284 * t600 + t254 * t285 + t285 * t601
-            + t256 * t667);
-    let t729 = t6 * t9 * t305;
-    let t730 = t6 * t8 * t671;
-    let t731 = t6 * t8 * t307;
-    let t732 = t6 * t9 * t674;
-    let t733 = p.m6 * (p.c6y * t551 - p.c6z * t550);
-    let t734 = p.m6 * (p.c6y * t564 - p.c6z * t563);
-    let t735 = p.m6 * (p.c6y * t585 - p.c6z * t584);
-    let t736 = p.m4 * (2.0 * t173 * t175 + 2.0 * t174 * t176);
-    let t737 = p.m5 * (2.0 * t210 * t620 + 2.0 * t211 * t621 + 2.0 * t174 * t212);
-    let t738 = p.m6 * (2.0 * t259 * t620 + 2.0 * t268 * t623 + 2.0 * t277 * t624);
-    let t739 = p.m5 * (2.0 * t709 + 2.0 * t210 * t211 + 2.0 * t211 * t626);
-    let t740 = p.m6 * (2.0 * t259 * t630 + 2.0 * t268 * t634 + 2.0 * t277 * t638);
-    let t741 = t259 * t640;
-    let t742 = p.m6 * (2.0 * t741 + 2.0 * t268 * t642 + 2.0 * t277 * t643);
-    let t743 = p.m5 * (t709 + t717 - p.c5z * t7 * t210 - p.c5z * t7 * t626);
-    let t744 = p.m6
-        * (t278 * t630 + t259 * t651 + t279 * t634 + t268 * t652 + t280 * t638
-            + t277 * t653);
-    let t745 = t278 * t640;
-    let t746 = p.m6
-        * (t741 + t745 + t279 * t642 + t268 * t655 + t280 * t643 + t277 * t656);
-    let t747 = p.m5 * p.c5x * t621;
-    let t748 = p.m6 * (t281 * t620 + t284 * t623 + t285 * t624);
-    let t749 = t281 * t640;
-    let t750 = p.m6
-        * (t749 + t259 * t319 + t284 * t642 + t268 * t285 + t285 * t643 + t277 * t667);
-    let t751 = p.m6 * (p.c6y * t624 - p.c6z * t623);
-    let t752 = p.m6 * (p.c6y * t638 - p.c6z * t634);
-    let t753 = p.m5 * p.c5x * t7 * t213;
-    let t754 = p.m6 * (2.0 * t278 * t651 + 2.0 * t279 * t652 + 2.0 * t280 * t653);
-    let t755 = p.m6 * (2.0 * t745 + 2.0 * t279 * t655 + 2.0 * t280 * t656);
-    let t756 = p.m6
-        * (t749 + t278 * t319 + t284 * t655 + t279 * t285 + t285 * t656 + t280 * t667);
-    let t757 = p.o6x * p.m6 * p.c6y * t7 * t8;
-    let t758 = p.o6x * p.m6 * p.c6z * t7 * t9;
-    let t759 = p.m6 * p.c6x * p.c6y * t7 * t8;
-    let t760 = p.m6 * p.c6x * p.c6z * t7 * t9;
-    let t761 = p.m6 * p.c6y * p.c6y * t6;
-    let t762 = p.m6 * p.c6z * p.c6z * t6;
-    let t763 = t8 * t327;
-    let t764 = t9 * (t8 * t322 - 2.0 * t9 * t323);
-    let t765 = t328 - 0.5 * t329 - 0.5 * t330 - 0.5 * t331 + 0.5 * t332 + 0.5 * t340
-        + 0.5 * t342 + 0.5 * t343 + 0.5 * t344 + 0.5 * t345 + 0.5 * t356 + 0.5 * t357
-        + 0.5 * t358 + 0.5 * t359 + 0.5 * t360 + 0.5 * t383 + 0.5 * t384 + 0.5 * t385
-        + 0.5 * t386 + 0.5 * t387 + 0.5 * t388 + 0.5 * t392 + 0.5 * t415 + 0.5 * t416
-        + 0.5 * t420 + 0.5 * t421 + 0.5 * t422 + 0.5 * t423 + 0.5 * t424;
-    let t766 = 0.5 * t342 + 0.5 * t343 + 0.5 * t344 + 0.5 * t345 + 0.5 * t357
-        + 0.5 * t358 + 0.5 * t359 + 0.5 * t360 + 0.5 * t384 + 0.5 * t385 + 0.5 * t386
-        + 0.5 * t387 + 0.5 * t388 + 0.5 * t392 + 0.5 * t416 + 0.5 * t420 + 0.5 * t421
-        + 0.5 * t422 + 0.5 * t423 + 0.5 * t424 + 0.5 * t425 + 0.5 * t428 + 0.5 * t437
-        + 0.5 * t446;
-    let t767 = 0.5 * t357 + 0.5 * t358 + 0.5 * t359 + 0.5 * t360 + 0.5 * t384
-        + 0.5 * t385 + 0.5 * t386 + 0.5 * t387 + 0.5 * t388 + 0.5 * t392 + 0.5 * t416
-        + 0.5 * t420 + 0.5 * t421 + 0.5 * t422 + 0.5 * t423 + 0.5 * t424 + 0.5 * t447
-        + 0.5 * t456 + 0.5 * t465;
-    let t768 = 0.5 * t471 + 0.5 * t472 + 0.5 * t473 + 0.5 * t474 + 0.5 * t475
-        + 0.5 * t478 + 0.5 * t494 + 0.5 * t495 + 0.5 * t499 + 0.5 * t500 + 0.5 * t501
-        + 0.5 * t502 + 0.5 * t503;
-    let t769 = 0.5 * t509 + 0.5 * t512 + 0.5 * t513 + 0.5 * t514 + 0.5 * t515
-        + 0.5 * t516;
-    let t770 = t517 + t518 + t521 + t522 + t525 + t526 + t527 + t528 + t529 + t530
-        + 0.5 * t531 + 0.5 * t534 + 0.5 * t537 + 0.5 * t552 + 0.5 * t613 + 0.5 * t616
-        + 0.5 * t617 + 0.5 * t618;
-    let t771 = t521 + t522 + t525 + t526 + t527 + t528 + t529 + t530 + 0.5 * t553
-        + 0.5 * t556 + 0.5 * t565 + 0.5 * t645 + 0.5 * t646 + 0.5 * t647;
-    let t772 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 + 0.5 * t568 + 0.5 * t569
-        + 0.5 * t571 + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t586 + 0.5 * t587
-        + 0.5 * t591 + 0.5 * t592 + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 + 0.5 * t658
-        + 0.5 * t659 + 0.5 * t660 + 0.5 * t661 + 0.5 * t662;
-    let t773 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 + 0.5 * t602 + 0.5 * t606
-        + 0.5 * t607 + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t676;
-    let t774 = t521 + t522 + t525 + t526 + t527 + t528 + t529 + t530 + 0.5 * t619
-        + 0.5 * t622 + 0.5 * t625 + 0.5 * t645 + 0.5 * t648 + 0.5 * t649;
-    let t775 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 + 0.5 * t569 + 0.5 * t571
-        + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t587 + 0.5 * t591 + 0.5 * t592
-        + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 + 0.5 * t627 + 0.5 * t639 + 0.5 * t660
-        + 0.5 * t661 + 0.5 * t662 + 0.5 * t663 + 0.5 * t664;
-    let t776 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 + 0.5 * t606 + 0.5 * t607
-        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t644 + 0.5 * t677;
-    let t777 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 + 0.5 * t569 + 0.5 * t571
-        + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t587 + 0.5 * t591 + 0.5 * t592
-        + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 + 0.5 * t650 + 0.5 * t654 + 0.5 * t660
-        + 0.5 * t661 + 0.5 * t662 + 0.5 * t665 + 0.5 * t666;
-    let t778 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 + 0.5 * t606 + 0.5 * t607
-        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t657 + 0.5 * t678;
-    let t779 = 0.5 * t496 + 0.5 * t497 + 0.5 * t498 + 0.5 * t668 + 0.5 * t669
-        + 0.5 * t670 + 0.5 * t672 + 0.5 * t673 + 0.5 * t675 + 0.5 * t679;
-    let t780 = 0.5 * t531 + 0.5 * t534 + 0.5 * t537 + 0.5 * t552 - 0.5 * t613
-        - 0.5 * t616 - 0.5 * t617 - 0.5 * t618;
-    let t781 = 0.5 * t553 + 0.5 * t556 + 0.5 * t565 - 0.5 * t645 - 0.5 * t646
-        - 0.5 * t647;
-    let t782 = 0.5 * t568 - 0.5 * t389 - 0.5 * t390 - 0.5 * t391 + 0.5 * t569
-        + 0.5 * t571 + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t586 + 0.5 * t587
-        + 0.5 * t591 + 0.5 * t592 + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 - 0.5 * t658
-        - 0.5 * t659 - 0.5 * t660 - 0.5 * t661 - 0.5 * t662;
-    let t783 = 0.5 * t602 - 0.5 * t417 - 0.5 * t418 - 0.5 * t419 + 0.5 * t606
-        + 0.5 * t607 + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 - 0.5 * t676;
-    let t784 = 0.5 * t680 + 0.5 * t681 + 0.5 * t682 + 0.5 * t683;
-    let t785 = 0.5 * t684 + 0.5 * t685 + 0.5 * t686;
-    let t786 = 0.5 * t688 + 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692
-        + 0.5 * t693 + 0.5 * t694 + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698
-        - 0.5 * t699;
-    let t787 = 0.5 * t700 + 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704
-        - 0.5 * t705;
-    let t788 = 0.5 * t706 + 0.5 * t707 + 0.5 * t708 + 0.5 * t714 + 0.5 * t715
-        + 0.5 * t716;
-    let t789 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t710
-        + 0.5 * t711 + 0.5 * t721 + 0.5 * t722;
-    let t790 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t713 + 0.5 * t733;
-    let t791 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t718
-        + 0.5 * t719 + 0.5 * t723 + 0.5 * t724;
-    let t792 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t720 + 0.5 * t734;
-    let t793 = 0.5 * t325 + 0.5 * t326 - 0.5 * t588 + 0.5 * t589 + 0.5 * t728
-        - 0.5 * t729 + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 + 0.5 * t735;
-    let t794 = 0.5 * t613 - 0.5 * t531 - 0.5 * t534 - 0.5 * t537 - 0.5 * t552
-        + 0.5 * t616 + 0.5 * t617 + 0.5 * t618;
-    let t795 = 0.5 * t619 + 0.5 * t622 + 0.5 * t625 - 0.5 * t645 - 0.5 * t648
-        - 0.5 * t649;
-    let t796 = 0.5 * t569 - 0.5 * t389 - 0.5 * t390 - 0.5 * t391 + 0.5 * t571
-        + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t587 + 0.5 * t591 + 0.5 * t592
-        + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 + 0.5 * t627 + 0.5 * t639 - 0.5 * t660
-        - 0.5 * t661 - 0.5 * t662 - 0.5 * t663 - 0.5 * t664;
-    let t797 = 0.5 * t606 - 0.5 * t417 - 0.5 * t418 - 0.5 * t419 + 0.5 * t607
-        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t644 - 0.5 * t677;
-    let t798 = 0.5 * t706 + 0.5 * t707 + 0.5 * t708 - 0.5 * t714 - 0.5 * t715
-        - 0.5 * t716;
-    let t799 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t710
-        + 0.5 * t711 - 0.5 * t721 - 0.5 * t722;
-    let t800 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t713 - 0.5 * t733;
-    let t801 = 0.5 * t736 + 0.5 * t737 + 0.5 * t738;
-    let t802 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t739
-        + 0.5 * t740;
-    let t803 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t742;
-    let t804 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t743
-        + 0.5 * t744 + 0.5 * t747 + 0.5 * t748;
-    let t805 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t746 + 0.5 * t751;
-    let t806 = 0.5 * t325 + 0.5 * t326 - 0.5 * t588 + 0.5 * t589 - 0.5 * t729
-        + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 + 0.5 * t750 + 0.5 * t752;
-    let t807 = 0.5 * t645 - 0.5 * t553 - 0.5 * t556 - 0.5 * t565 + 0.5 * t646
-        + 0.5 * t647;
-    let t808 = 0.5 * t645 - 0.5 * t619 - 0.5 * t622 - 0.5 * t625 + 0.5 * t648
-        + 0.5 * t649;
-    let t809 = 0.5 * t569 - 0.5 * t389 - 0.5 * t390 - 0.5 * t391 + 0.5 * t571
-        + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t587 + 0.5 * t591 + 0.5 * t592
-        + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 + 0.5 * t650 + 0.5 * t654 - 0.5 * t660
-        - 0.5 * t661 - 0.5 * t662 - 0.5 * t665 - 0.5 * t666;
-    let t810 = 0.5 * t606 - 0.5 * t417 - 0.5 * t418 - 0.5 * t419 + 0.5 * t607
-        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t657 - 0.5 * t678;
-    let t811 = 0.5 * t714 - 0.5 * t706 - 0.5 * t707 - 0.5 * t708 + 0.5 * t715
-        + 0.5 * t716;
-    let t812 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t718
-        + 0.5 * t719 - 0.5 * t723 - 0.5 * t724;
-    let t813 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t720 - 0.5 * t734;
-    let t814 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t743
-        + 0.5 * t744 - 0.5 * t747 - 0.5 * t748;
-    let t815 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t746 - 0.5 * t751;
-    let t816 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + t753
-        + 0.5 * t754;
-    let t817 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t755;
-    let t818 = 0.5 * t325 + 0.5 * t326 - 0.5 * t588 + 0.5 * t589 - 0.5 * t729
-        + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 + 0.5 * t756 + 0.5 * t757 - 0.5 * t758
-        + 0.5 * t759 - 0.5 * t760 + 0.5 * t761 + 0.5 * t762;
-    let t819 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 - 0.5 * t568 - 0.5 * t569
-        - 0.5 * t571 - 0.5 * t572 - 0.5 * t574 - 0.5 * t577 - 0.5 * t586 - 0.5 * t587
-        - 0.5 * t591 - 0.5 * t592 - 0.5 * t594 - 0.5 * t595 - 0.5 * t597 + 0.5 * t658
-        + 0.5 * t659 + 0.5 * t660 + 0.5 * t661 + 0.5 * t662;
-    let t820 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 - 0.5 * t569 - 0.5 * t571
-        - 0.5 * t572 - 0.5 * t574 - 0.5 * t577 - 0.5 * t587 - 0.5 * t591 - 0.5 * t592
-        - 0.5 * t594 - 0.5 * t595 - 0.5 * t597 - 0.5 * t627 - 0.5 * t639 + 0.5 * t660
-        + 0.5 * t661 + 0.5 * t662 + 0.5 * t663 + 0.5 * t664;
-    let t821 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 - 0.5 * t569 - 0.5 * t571
-        - 0.5 * t572 - 0.5 * t574 - 0.5 * t577 - 0.5 * t587 - 0.5 * t591 - 0.5 * t592
-        - 0.5 * t594 - 0.5 * t595 - 0.5 * t597 - 0.5 * t650 - 0.5 * t654 + 0.5 * t660
-        + 0.5 * t661 + 0.5 * t662 + 0.5 * t665 + 0.5 * t666;
-    let t822 = 0.5 * t668 - 0.5 * t496 - 0.5 * t497 - 0.5 * t498 + 0.5 * t669
-        + 0.5 * t670 + 0.5 * t672 + 0.5 * t673 + 0.5 * t675 - 0.5 * t679;
-    let t823 = 0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
-        - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699 - 0.5 * t710
-        - 0.5 * t711 + 0.5 * t721 + 0.5 * t722;
-    let t824 = 0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
-        - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699 - 0.5 * t718
-        - 0.5 * t719 + 0.5 * t723 + 0.5 * t724;
-    let t825 = 0.5 * t325 - 0.5 * t326 + 0.5 * t588 - 0.5 * t589 + 0.5 * t728
-        - 0.5 * t729 + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 - 0.5 * t735;
-    let t826 = 0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
-        - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699 - 0.5 * t743
-        - 0.5 * t744 + 0.5 * t747 + 0.5 * t748;
-    let t827 = 0.5 * t325 - 0.5 * t326 + 0.5 * t588 - 0.5 * t589 - 0.5 * t729
-        + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 + 0.5 * t750 - 0.5 * t752;
-    let t828 = 0.5 * t325 - 0.5 * t326 + 0.5 * t588 - 0.5 * t589 - 0.5 * t729
-        + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 + 0.5 * t756 - 0.5 * t757 + 0.5 * t758
-        - 0.5 * t759 + 0.5 * t760 - 0.5 * t761 - 0.5 * t762;
-    let t829 = 0.5 * t763 + 0.5 * t764;
-    let t830 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 - 0.5 * t602 - 0.5 * t606
-        - 0.5 * t607 - 0.5 * t609 - 0.5 * t610 - 0.5 * t612 + 0.5 * t676;
-    let t831 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 - 0.5 * t606 - 0.5 * t607
-        - 0.5 * t609 - 0.5 * t610 - 0.5 * t612 - 0.5 * t644 + 0.5 * t677;
-    let t832 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 - 0.5 * t606 - 0.5 * t607
-        - 0.5 * t609 - 0.5 * t610 - 0.5 * t612 - 0.5 * t657 + 0.5 * t678;
-    let t833 = 0.5 * t496 + 0.5 * t497 + 0.5 * t498 - 0.5 * t668 - 0.5 * t669
-        - 0.5 * t670 - 0.5 * t672 - 0.5 * t673 - 0.5 * t675 + 0.5 * t679;
-    let t834 = 0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
-        - 0.5 * t713 + 0.5 * t733;
-    let t835 = 0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
-        - 0.5 * t720 + 0.5 * t734;
-    let t836 = 0.5 * t326 - 0.5 * t325 - 0.5 * t588 + 0.5 * t589 - 0.5 * t728
-        + 0.5 * t729 - 0.5 * t730 + 0.5 * t731 + 0.5 * t732 + 0.5 * t735;
-    let t837 = 0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
-        - 0.5 * t746 + 0.5 * t751;
-    let t838 = 0.5 * t326 - 0.5 * t325 - 0.5 * t588 + 0.5 * t589 + 0.5 * t729
-        - 0.5 * t730 + 0.5 * t731 + 0.5 * t732 - 0.5 * t750 + 0.5 * t752;
-    let t839 = 0.5 * t326 - 0.5 * t325 - 0.5 * t588 + 0.5 * t589 + 0.5 * t729
-        - 0.5 * t730 + 0.5 * t731 + 0.5 * t732 - 0.5 * t756 + 0.5 * t757 - 0.5 * t758
-        + 0.5 * t759 - 0.5 * t760 + 0.5 * t761 + 0.5 * t762;
-    let t840 = p.i1zz + p.m1 * (p.c1y * p.c1y + p.c1x * p.c1x)
-        + p.m2 * (p.c2y * p.c2y * t0 * t0 + t133 * t133 + p.c2y * p.c2y * t1 * t1)
-        - t1 * t135 + t0 * t137 + p.m3 * (t138 * t138 + t139 * t139 + t142 * t142)
-        + t14 * t145 + t12 * t149 + p.m4 * (t154 * t154 + t155 * t155 + t160 * t160)
-        + t33 * t177 + t22 * t181 + p.m5 * (t187 * t187 + t188 * t188 + t189 * t189)
-        + t66 * t215 + t67 * t216 + t22 * t220
-        + p.m6 * (t242 * t242 + t244 * t244 + t245 * t245) + t66 * t289 + t126 * t291
-        + t127 * t292;
-    let t841 = 1.0 / t840;
-    let t842 = (p.i2yz * t0 - p.i2xy * t1
-        + p.m2 * (p.c2x * p.c2y * t1 - p.c2y * p.c2z * t0) + t146 + t147
-        + p.m3 * (t138 * t143 + t142 * t144) + t178 + t179
-        + p.m4 * (t154 * t171 + t160 * t172)
-        + p.m5 * (t187 * t203 + t188 * t207 + t189 * t209) + t228 + t229 + t230
-        + p.m6 * (t242 * t252 + t244 * t254 + t245 * t256) + t308 + t309 + t310) * t841;
-    let t843 = (t146 + t147 + p.m3 * (p.c3z * t138 - p.c3x * t142) + t178 + t179
-        + p.m4 * (t154 * t175 + t160 * t176) + t228 + t229 + t230
-        + p.m5 * (t187 * t210 + t188 * t211 + t189 * t212) + t308 + t309 + t310
-        + p.m6 * (t242 * t259 + t244 * t268 + t245 * t277)) * t841;
-    let t844 = (t178 + t179 + p.m4 * (p.c4z * t154 - p.c4x * t160) + t228 + t229 + t230
-        + p.m5 * (p.c5z * t6 * t187 - p.c5z * t7 * t188 + t189 * t213) + t308 + t309
-        + t310 + p.m6 * (t242 * t278 + t244 * t279 + t245 * t280)) * t841;
-    let t845 = (t217 + t218 + t219 + p.m5 * p.c5x * t188
-        + p.m6 * (t242 * t281 + t244 * t284 + t245 * t285) + t66 * t303 + t126 * t305
-        + t127 * t307) * t841;
-    let t846 = (t286 + t287 + t288 + p.m6 * (p.c6y * t245 - p.c6z * t244)) * t841;
-    let t847 = p.i2yy + p.i3yy + p.i4yy + p.m2 * (p.c2z * p.c2z + p.c2x * p.c2x)
-        + p.m3 * (t143 * t143 + t144 * t144) + p.m4 * (t171 * t171 + t172 * t172)
-        + p.m5 * (t203 * t203 + t207 * t207 + t209 * t209) + t231 + t232
-        + p.m6 * (t252 * t252 + t254 * t254 + t256 * t256) + t311 + t312 - t313
-        - t840 * t842 * t842;
-    let t848 = 1.0 / t847;
-    let t849 = t848
-        * (p.i3yy + p.i4yy + p.m3 * (p.c3z * t143 - p.c3x * t144)
-            + p.m4 * (t171 * t175 + t172 * t176) + t231 + t232
-            + p.m5 * (t203 * t210 + t207 * t211 + t209 * t212) + t311 + t312 - t313
-            + p.m6 * (t252 * t259 + t254 * t268 + t256 * t277) - t840 * t842 * t843);
-    let t850 = t848
-        * (p.i4yy + p.m4 * (p.c4z * t171 - p.c4x * t172) + t231 + t232
-            + p.m5 * (p.c5z * t6 * t203 - p.c5z * t7 * t207 + t209 * t213) + t311 + t312
-            - t313 + p.m6 * (t252 * t278 + t254 * t279 + t256 * t280)
-            - t840 * t842 * t844);
-    let t851 = t848
-        * (t225 + t226 + p.m5 * p.c5x * t207
-            + p.m6 * (t252 * t281 + t254 * t284 + t256 * t285) + t314 + t315 - t316
-            - t840 * t842 * t845);
-    let t852 = t848
-        * (t293 + t294 - t295 + p.m6 * (p.c6y * t256 - p.c6z * t254)
-            - t840 * t842 * t846);
-    let t853 = p.i3yy + p.i4yy + p.m3 * (p.c3z * p.c3z + p.c3x * p.c3x)
-        + p.m4 * (t175 * t175 + t176 * t176) + t231 + t232
-        + p.m5 * (t210 * t210 + t211 * t211 + t212 * t212) + t311 + t312 - t313
-        + p.m6 * (t259 * t259 + t268 * t268 + t277 * t277) - t840 * t843 * t843
-        - t847 * t849 * t849;
-    let t854 = 1.0 / t853;
-    let t855 = t854
-        * (p.i4yy + p.m4 * (p.c4z * t175 - p.c4x * t176) + t231 + t232
-            + p.m5 * (p.c5z * t6 * t210 - p.c5z * t7 * t211 + t212 * t213) + t311 + t312
-            - t313 + p.m6 * (t259 * t278 + t268 * t279 + t277 * t280)
-            - t840 * t843 * t844 - t847 * t849 * t850);
-    let t856 = t854
-        * (t225 + t226 + p.m5 * p.c5x * t211 + t314 + t315 - t316
-            + p.m6 * (t259 * t281 + t268 * t284 + t277 * t285) - t840 * t843 * t845
-            - t847 * t849 * t851);
-    let t857 = t854
-        * (t293 + t294 - t295 + p.m6 * (p.c6y * t277 - p.c6z * t268) - t840 * t843 * t846
-            - t847 * t849 * t852);
-    let t858 = p.i4yy + p.m4 * (p.c4z * p.c4z + p.c4x * p.c4x) + t231 + t232
-        + p.m5 * (p.c5z * p.c5z * t6 * t6 + p.c5z * p.c5z * t7 * t7 + t213 * t213) + t311
-        + t312 - t313 + p.m6 * (t278 * t278 + t279 * t279 + t280 * t280)
-        - t840 * t844 * t844 - t847 * t850 * t850 - t853 * t855 * t855;
-    let t859 = 1.0 / t858;
-    let t860 = t859
-        * (t225 + t226 - p.m5 * p.c5x * p.c5z * t7 + t314 + t315 - t316
-            + p.m6 * (t278 * t281 + t279 * t284 + t280 * t285) - t840 * t844 * t845
-            - t847 * t850 * t851 - t853 * t855 * t856);
-    let t861 = t859
-        * (t293 + t294 - t295 - p.o5x * p.m6 * p.c6y * t8 + p.o5x * p.m6 * p.c6z * t9
-            - p.o6x * p.m6 * p.c6y * t6 * t8 + p.o6x * p.m6 * p.c6z * t6 * t9
-            - p.m6 * p.c6x * p.c6y * t6 * t8 + p.m6 * p.c6x * p.c6z * t6 * t9
-            + p.m6 * p.c6y * p.c6y * t7 + p.m6 * p.c6z * p.c6z * t7 - t840 * t844 * t846
-            - t847 * t850 * t852 - t853 * t855 * t857);
-    let t862 = p.i5zz + p.i6zz + p.m5 * p.c5x * p.c5x + t9 * t327
-        + p.m6 * (t318 + p.c6x * p.c6x + p.o6x * (p.o6x + 2.0 * p.c6x))
-        - t840 * t845 * t845 - t847 * t851 * t851 - t853 * t856 * t856
-        - t858 * t860 * t860;
-    let t863 = 1.0 / t862;
-    let t864 = t863
-        * (t301 + t302 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
-            - p.m6 * p.c6x * p.c6y * t9 - p.m6 * p.c6x * p.c6z * t8 - t840 * t845 * t846
-            - t847 * t851 * t852 - t853 * t856 * t857 - t858 * t860 * t861);
-    let t865 = 1.0
-        / (p.i6xx + p.m6 * (t317 + t318) - t840 * t846 * t846 - t847 * t852 * t852
-            - t853 * t857 * t857 - t858 * t861 * t861 - t862 * t864 * t864);
-    let t866 = -t842;
-    let t867 = -t843 - t849 * t866;
-    let t868 = -t849;
-    let t869 = -t844 - t850 * t866 - t855 * t867;
-    let t870 = -t850 - t855 * t868;
-    let t871 = -t855;
-    let t872 = -t845 - t851 * t866 - t856 * t867 - t860 * t869;
-    let t873 = -t851 - t856 * t868 - t860 * t870;
-    let t874 = -t856 - t860 * t871;
-    let t875 = -t860;
-    let t876 = -t846 - t852 * t866 - t857 * t867 - t861 * t869 - t864 * t872;
-    let t877 = -t852 - t857 * t868 - t861 * t870 - t864 * t873;
-    let t878 = -t857 - t861 * t871 - t864 * t874;
-    let t879 = -t861 - t864 * t875;
-    let t880 = -t864;
-    let t881 = t848 * t866 + t854 * t867 * t868 + t859 * t869 * t870 + t863 * t872 * t873
-        + t865 * t876 * t877;
-    let t882 = t854 * t867 + t859 * t869 * t871 + t863 * t872 * t874
-        + t865 * t876 * t878;
-    let t883 = t859 * t869 + t863 * t872 * t875 + t865 * t876 * t879;
-    let t884 = t863 * t872 + t865 * t876 * t880;
-    let t885 = t865 * t876;
-    let t886 = t854 * t868 + t859 * t870 * t871 + t863 * t873 * t874
-        + t865 * t877 * t878;
-    let t887 = t859 * t870 + t863 * t873 * t875 + t865 * t877 * t879;
-    let t888 = t863 * t873 + t865 * t877 * t880;
-    let t889 = t865 * t877;
-    let t890 = t859 * t871 + t863 * t874 * t875 + t865 * t878 * t879;
-    let t891 = t863 * t874 + t865 * t878 * t880;
-    let t892 = t865 * t878;
-    let t893 = t863 * t875 + t865 * t879 * t880;
-    let t894 = t865 * t879;
-    let t895 = t865 * t880;
-    let t896 = dq2 * t765 + dq3 * t766 + dq4 * t767 + dq5 * t768 + dq6 * t769;
-    let t897 = dq1
-        * (0.5 * t329 - t328 + 0.5 * t330 + 0.5 * t331 - 0.5 * t332 - 0.5 * t340
-            - 0.5 * t342 - 0.5 * t343 - 0.5 * t344 - 0.5 * t345 - 0.5 * t356 - 0.5 * t357
-            - 0.5 * t358 - 0.5 * t359 - 0.5 * t360 - 0.5 * t383 - 0.5 * t384 - 0.5 * t385
-            - 0.5 * t386 - 0.5 * t387 - 0.5 * t388 - 0.5 * t392 - 0.5 * t415 - 0.5 * t416
-            - 0.5 * t420 - 0.5 * t421 - 0.5 * t422 - 0.5 * t423 - 0.5 * t424)
-        + dq3 * t780 + dq4 * t781 + dq5 * t782 + dq6 * t783 - t842 * t896;
-    let t898 = dq1
-        * (-0.5 * t342 - 0.5 * t343 - 0.5 * t344 - 0.5 * t345 - 0.5 * t357 - 0.5 * t358
-            - 0.5 * t359 - 0.5 * t360 - 0.5 * t384 - 0.5 * t385 - 0.5 * t386 - 0.5 * t387
-            - 0.5 * t388 - 0.5 * t392 - 0.5 * t416 - 0.5 * t420 - 0.5 * t421 - 0.5 * t422
-            - 0.5 * t423 - 0.5 * t424 - 0.5 * t425 - 0.5 * t428 - 0.5 * t437
-            - 0.5 * t446) + dq2 * t794 + dq4 * t795 + dq5 * t796 + dq6 * t797
-        - t843 * t896 - t849 * t897;
-    let t899 = dq1
-        * (-0.5 * t357 - 0.5 * t358 - 0.5 * t359 - 0.5 * t360 - 0.5 * t384 - 0.5 * t385
-            - 0.5 * t386 - 0.5 * t387 - 0.5 * t388 - 0.5 * t392 - 0.5 * t416 - 0.5 * t420
-            - 0.5 * t421 - 0.5 * t422 - 0.5 * t423 - 0.5 * t424 - 0.5 * t447 - 0.5 * t456
-            - 0.5 * t465) + dq2 * t807 + dq3 * t808 + dq5 * t809 + dq6 * t810
-        - t844 * t896 - t850 * t897 - t855 * t898;
-    let t900 = dq1
-        * (-0.5 * t471 - 0.5 * t472 - 0.5 * t473 - 0.5 * t474 - 0.5 * t475 - 0.5 * t478
-            - 0.5 * t494 - 0.5 * t495 - 0.5 * t499 - 0.5 * t500 - 0.5 * t501 - 0.5 * t502
-            - 0.5 * t503) + dq2 * t819 + dq3 * t820 + dq4 * t821 + dq6 * t822
-        - t845 * t896 - t851 * t897 - t856 * t898 - t860 * t899;
-    let t901 = t865
-        * (dq1
-            * (-0.5 * t509 - 0.5 * t512 - 0.5 * t513 - 0.5 * t514 - 0.5 * t515
-                - 0.5 * t516) + dq2 * t830 + dq3 * t831 + dq4 * t832 + dq5 * t833
-            - t846 * t896 - t852 * t897 - t857 * t898 - t861 * t899 - t864 * t900);
-    let t902 = t863 * t900 - t864 * t901;
-    let t903 = t859 * t899 - t860 * t902 - t861 * t901;
-    let t904 = t854 * t898 - t855 * t903 - t856 * t902 - t857 * t901;
-    let t905 = t848 * t897 - t849 * t904 - t850 * t903 - t851 * t902 - t852 * t901;
-    let t906 = dq1 * t765
-        + dq2
-            * (p.m2 * (p.c2y * p.c2z * t1 + p.c2x * p.c2y * t0) - p.i2xy * t0
-                - p.i2yz * t1 + t517 + t518 + p.m3 * (t519 + t520) + t521 + t522
-                + p.m4 * (t523 + t524) + p.m5 * (t203 * t372 + t207 * t379 + t209 * t382)
-                + t525 + t526 + t527 + p.m6 * (t252 * t405 + t254 * t411 + t256 * t414)
-                + t528 + t529 + t530) + dq3 * t770 + dq4 * t771 + dq5 * t772
-        + dq6 * t773;
-    let t907 = dq3 * t784 + dq4 * t785 + dq5 * t786 + dq6 * t787 - t842 * t906;
-    let t908 = dq1 * t794 + dq2 * (-0.5 * t680 - 0.5 * t681 - 0.5 * t682 - 0.5 * t683)
-        + dq4 * t798 + dq5 * t799 + dq6 * t800 - t843 * t906 - t849 * t907;
-    let t909 = dq1 * t807 + dq2 * (-0.5 * t684 - 0.5 * t685 - 0.5 * t686) + dq3 * t811
-        + dq5 * t812 + dq6 * t813 - t844 * t906 - t850 * t907 - t855 * t908;
-    let t910 = dq1 * t819
-        + dq2
-            * (0.5 * t691 - 0.5 * t688 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692
-                - 0.5 * t693 - 0.5 * t694 - 0.5 * t695 + 0.5 * t696 - 0.5 * t697
-                - 0.5 * t698 + 0.5 * t699) + dq3 * t823 + dq4 * t824 + dq6 * t825
-        - t845 * t906 - t851 * t907 - t856 * t908 - t860 * t909;
-    let t911 = t865
-        * (dq1 * t830
-            + dq2
-                * (0.5 * t702 - 0.5 * t700 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704
-                    + 0.5 * t705) + dq3 * t834 + dq4 * t835 + dq5 * t836 - t846 * t906
-            - t852 * t907 - t857 * t908 - t861 * t909 - t864 * t910);
-    let t912 = t863 * t910 - t864 * t911;
-    let t913 = t859 * t909 - t860 * t912 - t861 * t911;
-    let t914 = t854 * t908 - t855 * t913 - t856 * t912 - t857 * t911;
-    let t915 = t848 * t907 - t849 * t914 - t850 * t913 - t851 * t912 - t852 * t911;
-    let t916 = dq1 * t766 + dq2 * t770
-        + dq3
-            * (t517 + t518 + t521 + t522 + t525 + t526 + t527 + t528 + t529 + t530 + t613
-                + t616 + p.m5 * (t210 * t433 + t211 * t435 + t212 * t436)
-                + p.m6 * (t259 * t442 + t268 * t444 + t277 * t445)) + dq4 * t774
-        + dq5 * t775 + dq6 * t776;
-    let t917 = dq1 * t780 + dq2 * t784
-        + dq3
-            * (p.m3 * (p.o3x * p.c3z * t2 - p.o3x * p.c3x * t3)
-                + p.m4 * (t175 * t532 + t176 * t533)
-                + p.m5 * (t210 * t535 + t211 * t536 + t212 * t533)
-                + p.m6 * (t259 * t546 + t268 * t550 + t277 * t551)) + dq4 * t788
-        + dq5 * t789 + dq6 * t790 - t842 * t916;
-    let t918 = dq4 * t801 + dq5 * t802 + dq6 * t803 - t843 * t916 - t849 * t917;
-    let t919 = dq1 * t808 + dq2 * t811 + dq3 * (-0.5 * t736 - 0.5 * t737 - 0.5 * t738)
-        + dq5 * t814 + dq6 * t815 - t844 * t916 - t850 * t917 - t855 * t918;
-    let t920 = dq1 * t820 + dq2 * t823
-        + dq3
-            * (0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
-                - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699
-                - 0.5 * t739 - 0.5 * t740) + dq4 * t826 + dq6 * t827 - t845 * t916
-        - t851 * t917 - t856 * t918 - t860 * t919;
-    let t921 = t865
-        * (dq1 * t831 + dq2 * t834
-            + dq3
-                * (0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
-                    - 0.5 * t742) + dq4 * t837 + dq5 * t838 - t846 * t916 - t852 * t917
-            - t857 * t918 - t861 * t919 - t864 * t920);
-    let t922 = t863 * t920 - t864 * t921;
-    let t923 = t859 * t919 - t860 * t922 - t861 * t921;
-    let t924 = t854 * t918 - t855 * t923 - t856 * t922 - t857 * t921;
-    let t925 = t848 * t917 - t849 * t924 - t850 * t923 - t851 * t922 - t852 * t921;
-    let t926 = dq1 * t767 + dq2 * t771 + dq3 * t774
-        + dq4
-            * (t521 + t522 + t525 + t526 + t527 + t528 + t529 + t530 + t645
-                + p.m5 * (p.c5z * t6 * t452 - p.c5z * t7 * t454 + t213 * t455)
-                + p.m6 * (t278 * t461 + t279 * t463 + t280 * t464)) + dq5 * t777
-        + dq6 * t778;
-    let t927 = dq1 * t781 + dq2 * t785 + dq3 * t788
-        + dq4
-            * (p.m4 * (p.c4z * t165 - p.c4x * t170)
-                + p.m5 * (p.c5z * t6 * t554 - p.c5z * t7 * t555 + t170 * t213)
-                + p.m6 * (t278 * t561 + t279 * t563 + t280 * t564)) + dq5 * t791
-        + dq6 * t792 - t842 * t926;
-    let t928 = dq1 * t795 + dq2 * t798 + dq3 * t801
-        + dq4
-            * (p.m4 * (p.c4z * t173 - p.c4x * t174)
-                + p.m5 * (p.c5z * t6 * t620 - p.c5z * t7 * t621 + t174 * t213)
-                + p.m6 * (t278 * t620 + t279 * t623 + t280 * t624)) + dq5 * t804
-        + dq6 * t805 - t843 * t926 - t849 * t927;
-    let t929 = dq5 * t816 + dq6 * t817 - t844 * t926 - t850 * t927 - t855 * t928;
-    let t930 = dq1 * t821 + dq2 * t824 + dq3 * t826
-        + dq4
-            * (0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
-                - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699 - t753
-                - 0.5 * t754) + dq6 * t828 - t845 * t926 - t851 * t927 - t856 * t928
-        - t860 * t929;
-    let t931 = t865
-        * (dq1 * t832 + dq2 * t835 + dq3 * t837
-            + dq4
-                * (0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
-                    - 0.5 * t755) + dq5 * t839 - t846 * t926 - t852 * t927 - t857 * t928
-            - t861 * t929 - t864 * t930);
-    let t932 = t863 * t930 - t864 * t931;
-    let t933 = t859 * t929 - t860 * t932 - t861 * t931;
-    let t934 = t854 * t928 - t855 * t933 - t856 * t932 - t857 * t931;
-    let t935 = t848 * t927 - t849 * t934 - t850 * t933 - t851 * t932 - t852 * t931;
-    let t936 = dq1 * t768 + dq2 * t772 + dq3 * t775 + dq4 * t777
-        + dq5
-            * (t476 + t477 + p.m5 * p.c5x * t469
-                + p.m6 * (t281 * t489 + t284 * t492 + t285 * t493) + t67 * t303
-                + t305 * t479 + t307 * t483) + dq6 * t779;
-    let t937 = dq1 * t782 + dq2 * t786 + dq3 * t789 + dq4 * t791
-        + dq5
-            * (t575 - t576 + p.m5 * p.c5x * t566
-                + p.m6 * (t281 * t582 + t284 * t584 + t285 * t585) + t725 - t726 + t727)
-        + dq6 * t793 - t842 * t936;
-    let t938 = dq1 * t796 + dq2 * t799 + dq3 * t802 + dq4 * t804
-        + dq5
-            * (t575 - t576 + t725 - t726 + t727 + p.m5 * p.c5x * t626
-                + p.m6 * (t281 * t630 + t284 * t634 + t285 * t638)) + dq6 * t806
-        - t843 * t936 - t849 * t937;
-    let t939 = dq1 * t809 + dq2 * t812 + dq3 * t814 + dq4 * t816
-        + dq5
-            * (t575 - t576 + t725 - t726 + t727 - p.m5 * p.c5x * p.c5z * t6
-                + p.m6 * (t281 * t651 + t284 * t652 + t285 * t653)) + dq6 * t818
-        - t844 * t936 - t850 * t937 - t855 * t938;
-    let t940 = dq6 * t829 - t845 * t936 - t851 * t937 - t856 * t938 - t860 * t939;
-    let t941 = t865
-        * (dq1 * t833 + dq2 * t836 + dq3 * t838 + dq4 * t839
-            + dq5 * (-0.5 * t763 - 0.5 * t764) - t846 * t936 - t852 * t937 - t857 * t938
-            - t861 * t939 - t864 * t940);
-    let t942 = t863 * t940 - t864 * t941;
-    let t943 = t859 * t939 - t860 * t942 - t861 * t941;
-    let t944 = t854 * t938 - t855 * t943 - t856 * t942 - t857 * t941;
-    let t945 = t848 * t937 - t849 * t944 - t850 * t943 - t851 * t942 - t852 * t941;
-    let t946 = dq1 * t769 + dq2 * t773 + dq3 * t776 + dq4 * t778 + dq5 * t779
-        + dq6 * (t510 + t511 + p.m6 * (p.c6y * t508 - p.c6z * t507));
-    let t947 = dq1 * t783 + dq2 * t787 + dq3 * t790 + dq4 * t792 + dq5 * t793
-        + dq6 * (p.m6 * (p.c6y * t601 - p.c6z * t600) - t603 - t604) - t842 * t946;
-    let t948 = dq1 * t797 + dq2 * t800 + dq3 * t803 + dq4 * t805 + dq5 * t806
-        + dq6 * (p.m6 * (p.c6y * t643 - p.c6z * t642) - t603 - t604) - t843 * t946
-        - t849 * t947;
-    let t949 = dq1 * t810 + dq2 * t813 + dq3 * t815 + dq4 * t817 + dq5 * t818
-        + dq6
-            * (p.o5x * p.m6 * p.c6y * t9 - t603 - t604 + p.o5x * p.m6 * p.c6z * t8
-                + p.o6x * p.m6 * p.c6y * t6 * t9 + p.o6x * p.m6 * p.c6z * t6 * t8
-                + p.m6 * p.c6x * p.c6y * t6 * t9 + p.m6 * p.c6x * p.c6z * t6 * t8)
-        - t844 * t946 - t850 * t947 - t855 * t948;
-    let t950 = dq1 * t822 + dq2 * t825 + dq3 * t827 + dq4 * t828 + dq5 * t829
-        + dq6
-            * (t320 - t321 - p.o6x * p.m6 * p.c6y * t8 + p.o6x * p.m6 * p.c6z * t9
-                - p.m6 * p.c6x * p.c6y * t8 + p.m6 * p.c6x * p.c6z * t9) - t845 * t946
-        - t851 * t947 - t856 * t948 - t860 * t949;
-    let t951 = t865
-        * (-t846 * t946 - t852 * t947 - t857 * t948 - t861 * t949 - t864 * t950);
-    let t952 = t863 * t950 - t864 * t951;
-    let t953 = t859 * t949 - t860 * t952 - t861 * t951;
-    let t954 = t854 * t948 - t855 * t953 - t856 * t952 - t857 * t951;
-    let t955 = t848 * t947 - t849 * t954 - t850 * t953 - t851 * t952 - t852 * t951;
+    let t0 = q1.sin();
+    let t1 = q2.cos();
+    let t2 = q2.sin();
+    let t3 = q3.cos();
+    let t4 = q3.sin();
+    let t5 = q4.cos();
+    let t6 = q4.sin();
+    let t7 = q5.cos();
+    let t8 = q5.sin();
+    let t9 = q6.cos();
+    let t10 = q6.sin();
+    let t11 = p.c6z * p.c6z;
+    let t12 = p.c6y * p.c6y;
+    let t13 = q1.cos();
+    let t14 = -t0;
+    let t15 = t0;
+    let t16 = t1 * t13;
+    let t17 = t2 * t13;
+    let t18 = t1 * t15;
+    let t19 = t2 * t15;
+    let t20 = -t2;
+    let t21 = t1;
+    let t22 = p.o1z + p.o2z;
+    let t23 = t3 * t16 - t4 * t17;
+    let t24 = t4 * t16 + t3 * t17;
+    let t25 = p.o3x * t16;
+    let t26 = t3 * t18 - t4 * t19;
+    let t27 = t4 * t18 + t3 * t19;
+    let t28 = p.o3x * t18;
+    let t29 = t3 * t20 - t4 * t21;
+    let t30 = t4 * t20 + t3 * t21;
+    let t31 = t22 + p.o3x * t20;
+    let t32 = t5 * t23 - t6 * t24;
+    let t33 = t6 * t23 + t5 * t24;
+    let t34 = t25 + p.o4x * t23 + p.o4z * t24;
+    let t35 = t5 * t26 - t6 * t27;
+    let t36 = t6 * t26 + t5 * t27;
+    let t37 = t28 + p.o4x * t26 + p.o4z * t27;
+    let t38 = t5 * t29 - t6 * t30;
+    let t39 = t6 * t29 + t5 * t30;
+    let t40 = t31 + p.o4x * t29 + p.o4z * t30;
+    let t41 = t7 * t32 + t8 * t14;
+    let t42 = t7 * t14 - t8 * t32;
+    let t43 = t34 + p.o5x * t32;
+    let t44 = t7 * t35 + t8 * t13;
+    let t45 = t7 * t13 - t8 * t35;
+    let t46 = t37 + p.o5x * t35;
+    let t47 = t7 * t38;
+    let t48 = -t8 * t38;
+    let t49 = t40 + p.o5x * t38;
+    let t50 = t9 * t42 + t10 * t33;
+    let t51 = t9 * t33 - t10 * t42;
+    let t52 = t43 + p.o6x * t41;
+    let t53 = t9 * t45 + t10 * t36;
+    let t54 = t9 * t36 - t10 * t45;
+    let t55 = t46 + p.o6x * t44;
+    let t56 = t9 * t48 + t10 * t39;
+    let t57 = t9 * t39 - t10 * t48;
+    let t58 = t49 + p.o6x * t47;
+    let t59 = p.i6yy - p.i6zz + p.m6 * (t11 - t12);
+    let t60 = p.i6yz - p.m6 * p.c6y * p.c6z;
+    let t61 = p.c1x * t13 + p.c1y * t14;
+    let t62 = p.c1x * t15 + p.c1y * t13;
+    let t63 = p.o1z + p.c1z;
+    let t64 = -t13 * t22;
+    let t65 = t14 * t22;
+    let t66 = dq2 * t14;
+    let t67 = dq2 * t13;
+    let t68 = dq2 * t64;
+    let t69 = dq2 * t65;
+    let t70 = -dq1 * t13;
+    let t71 = dq1 * t14;
+    let t72 = t13 * t66 - t14 * t67;
+    let t73 = -dq1 * t65;
+    let t74 = dq1 * t64;
+    let t75 = t65 * t66 - t64 * t67 + t13 * t68 - t14 * t69;
+    let t76 = p.c2x * t16 + p.c2y * t14 + p.c2z * t17;
+    let t77 = p.c2x * t18 + p.c2y * t13 + p.c2z * t19;
+    let t78 = t22 + p.c2x * t20 + p.c2z * t21;
+    let t79 = p.i2xx * t16 + p.i2xy * t14 + p.i2xz * t17;
+    let t80 = p.i2xy * t16 + p.i2yy * t14 + p.i2yz * t17;
+    let t81 = p.i2xz * t16 + p.i2yz * t14 + p.i2zz * t17;
+    let t82 = p.i2xx * t18 + p.i2xy * t13 + p.i2xz * t19;
+    let t83 = p.i2xz * t18 + p.i2yz * t13 + p.i2zz * t19;
+    let t84 = t16 * t79 + t14 * t80 + t17 * t81;
+    let t85 = t18 * t79 + t13 * t80 + t19 * t81;
+    let t86 = t20 * t79 + t21 * t81;
+    let t87 = t18 * t82 + t13 * (p.i2xy * t18 + p.i2yy * t13 + p.i2yz * t19) + t19 * t83;
+    let t88 = t20 * t82 + t21 * t83;
+    let t89 = t20 * (p.i2xx * t20 + p.i2xz * t21) + t21 * (p.i2xz * t20 + p.i2zz * t21);
+    let t90 = p.m2 * t76;
+    let t91 = p.m2 * t77;
+    let t92 = p.m2 * t78;
+    let t93 = p.m2 * (t76 * t76 + t77 * t77 + t78 * t78);
+    let t94 = t84 - t76 * t90 + t93;
+    let t95 = t85 - t77 * t90;
+    let t96 = t86 - t78 * t90;
+    let t97 = t87 + t93 - t77 * t91;
+    let t98 = t88 - t78 * t91;
+    let t99 = t89 + t93 - t78 * t92;
+    let t100 = t68 + t67 * t78 - dq1 * t77;
+    let t101 = t69 + dq1 * t76 - t66 * t78;
+    let t102 = t66 * t77 - t67 * t76;
+    let t103 = t67 * t86;
+    let t104 = dq1 * t85;
+    let t105 = t66 * t88;
+    let t106 = p.m2 * t100;
+    let t107 = p.m2 * t101;
+    let t108 = p.m2 * t102;
+    let t109 = p.m2 * (t76 * t100 + t77 * t101 + t78 * t102);
+    let t110 = -t13 * t31;
+    let t111 = t14 * t31;
+    let t112 = t13 * t25 - t14 * t28;
+    let t113 = t66 + dq3 * t14;
+    let t114 = t67 + dq3 * t13;
+    let t115 = t68 + dq3 * t110;
+    let t116 = t69 + dq3 * t111;
+    let t117 = dq3 * t112;
+    let t118 = t13 * t113 - t14 * t114;
+    let t119 = t112 * t114 - dq1 * t111 - t13 * t117;
+    let t120 = dq1 * t110 - t112 * t113 + t14 * t117;
+    let t121 = t111 * t113 - t110 * t114 + t13 * t115 - t14 * t116;
+    let t122 = t25 + p.c3x * t23 + p.c3y * t14 + p.c3z * t24;
+    let t123 = t28 + p.c3x * t26 + p.c3y * t13 + p.c3z * t27;
+    let t124 = t31 + p.c3x * t29 + p.c3z * t30;
+    let t125 = p.i3xx * t23 + p.i3xy * t14 + p.i3xz * t24;
+    let t126 = p.i3xy * t23 + p.i3yy * t14 + p.i3yz * t24;
+    let t127 = p.i3xz * t23 + p.i3yz * t14 + p.i3zz * t24;
+    let t128 = p.i3xx * t26 + p.i3xy * t13 + p.i3xz * t27;
+    let t129 = p.i3xz * t26 + p.i3yz * t13 + p.i3zz * t27;
+    let t130 = t23 * t125 + t14 * t126 + t24 * t127;
+    let t131 = t26 * t125 + t13 * t126 + t27 * t127;
+    let t132 = t29 * t125 + t30 * t127;
+    let t133 = t26 * t128 + t13 * (p.i3xy * t26 + p.i3yy * t13 + p.i3yz * t27)
+        + t27 * t129;
+    let t134 = t29 * t128 + t30 * t129;
+    let t135 = t29 * (p.i3xx * t29 + p.i3xz * t30) + t30 * (p.i3xz * t29 + p.i3zz * t30);
+    let t136 = p.m3 * t122;
+    let t137 = p.m3 * t123;
+    let t138 = p.m3 * t124;
+    let t139 = p.m3 * (t122 * t122 + t123 * t123 + t124 * t124);
+    let t140 = t130 - t122 * t136 + t139;
+    let t141 = t131 - t123 * t136;
+    let t142 = t132 - t124 * t136;
+    let t143 = t133 + t139 - t123 * t137;
+    let t144 = t134 - t124 * t137;
+    let t145 = t135 + t139 - t124 * t138;
+    let t146 = t115 + t114 * t124 - dq1 * t123;
+    let t147 = t116 + dq1 * t122 - t113 * t124;
+    let t148 = t117 + t113 * t123 - t114 * t122;
+    let t149 = t114 * t132;
+    let t150 = dq1 * t131;
+    let t151 = t113 * t134;
+    let t152 = p.m3 * t146;
+    let t153 = p.m3 * t147;
+    let t154 = p.m3 * t148;
+    let t155 = p.m3 * (t122 * t146 + t123 * t147 + t124 * t148);
+    let t156 = -t13 * t40;
+    let t157 = t14 * t40;
+    let t158 = t13 * t34 - t14 * t37;
+    let t159 = t113 + dq4 * t14;
+    let t160 = t114 + dq4 * t13;
+    let t161 = t115 + dq4 * t156;
+    let t162 = t116 + dq4 * t157;
+    let t163 = t117 + dq4 * t158;
+    let t164 = t13 * t159 - t14 * t160;
+    let t165 = t158 * t160 - dq1 * t157 - t13 * t163;
+    let t166 = dq1 * t156 - t158 * t159 + t14 * t163;
+    let t167 = t157 * t159 - t156 * t160 + t13 * t161 - t14 * t162;
+    let t168 = t34 + p.c4x * t32 + p.c4y * t14 + p.c4z * t33;
+    let t169 = t37 + p.c4x * t35 + p.c4y * t13 + p.c4z * t36;
+    let t170 = t40 + p.c4x * t38 + p.c4z * t39;
+    let t171 = p.i4xx * t32 + p.i4xy * t14 + p.i4xz * t33;
+    let t172 = p.i4xy * t32 + p.i4yy * t14 + p.i4yz * t33;
+    let t173 = p.i4xz * t32 + p.i4yz * t14 + p.i4zz * t33;
+    let t174 = p.i4xx * t35 + p.i4xy * t13 + p.i4xz * t36;
+    let t175 = p.i4xz * t35 + p.i4yz * t13 + p.i4zz * t36;
+    let t176 = t32 * t171 + t14 * t172 + t33 * t173;
+    let t177 = t35 * t171 + t13 * t172 + t36 * t173;
+    let t178 = t38 * t171 + t39 * t173;
+    let t179 = t35 * t174 + t13 * (p.i4xy * t35 + p.i4yy * t13 + p.i4yz * t36)
+        + t36 * t175;
+    let t180 = t38 * t174 + t39 * t175;
+    let t181 = t38 * (p.i4xx * t38 + p.i4xz * t39) + t39 * (p.i4xz * t38 + p.i4zz * t39);
+    let t182 = p.m4 * t168;
+    let t183 = p.m4 * t169;
+    let t184 = p.m4 * t170;
+    let t185 = p.m4 * (t168 * t168 + t169 * t169 + t170 * t170);
+    let t186 = t176 - t168 * t182 + t185;
+    let t187 = t177 - t169 * t182;
+    let t188 = t178 - t170 * t182;
+    let t189 = t179 + t185 - t169 * t183;
+    let t190 = t180 - t170 * t183;
+    let t191 = t181 + t185 - t170 * t184;
+    let t192 = t161 + t160 * t170 - dq1 * t169;
+    let t193 = t162 + dq1 * t168 - t159 * t170;
+    let t194 = t163 + t159 * t169 - t160 * t168;
+    let t195 = t160 * t178;
+    let t196 = dq1 * t177;
+    let t197 = t159 * t180;
+    let t198 = p.m4 * t192;
+    let t199 = p.m4 * t193;
+    let t200 = p.m4 * t194;
+    let t201 = p.m4 * (t168 * t192 + t169 * t193 + t170 * t194);
+    let t202 = t39 * t46 - t36 * t49;
+    let t203 = t33 * t49 - t39 * t43;
+    let t204 = t36 * t43 - t33 * t46;
+    let t205 = t159 + dq5 * t33;
+    let t206 = t160 + dq5 * t36;
+    let t207 = dq1 + dq5 * t39;
+    let t208 = t161 + dq5 * t202;
+    let t209 = t162 + dq5 * t203;
+    let t210 = t163 + dq5 * t204;
+    let t211 = t39 * t206 - t36 * t207;
+    let t212 = t33 * t207 - t39 * t205;
+    let t213 = t36 * t205 - t33 * t206;
+    let t214 = t204 * t206 - t203 * t207 + t39 * t209 - t36 * t210;
+    let t215 = t202 * t207 - t204 * t205 + t33 * t210 - t39 * t208;
+    let t216 = t203 * t205 - t202 * t206 + t36 * t208 - t33 * t209;
+    let t217 = t43 + p.c5x * t41 + p.c5z * t33;
+    let t218 = t46 + p.c5x * t44 + p.c5z * t36;
+    let t219 = t49 + p.c5x * t47 + p.c5z * t39;
+    let t220 = p.i5xx * t41 + p.i5xy * t42 + p.i5xz * t33;
+    let t221 = p.i5xy * t41 + p.i5yy * t42 + p.i5yz * t33;
+    let t222 = p.i5xz * t41 + p.i5yz * t42 + p.i5zz * t33;
+    let t223 = p.i5xx * t44 + p.i5xy * t45 + p.i5xz * t36;
+    let t224 = p.i5xy * t44 + p.i5yy * t45 + p.i5yz * t36;
+    let t225 = p.i5xz * t44 + p.i5yz * t45 + p.i5zz * t36;
+    let t226 = t41 * t220 + t42 * t221 + t33 * t222;
+    let t227 = t44 * t220 + t45 * t221 + t36 * t222;
+    let t228 = t47 * t220 + t48 * t221 + t39 * t222;
+    let t229 = t44 * t223 + t45 * t224 + t36 * t225;
+    let t230 = t47 * t223 + t48 * t224 + t39 * t225;
+    let t231 = t47 * (p.i5xx * t47 + p.i5xy * t48 + p.i5xz * t39)
+        + t48 * (p.i5xy * t47 + p.i5yy * t48 + p.i5yz * t39)
+        + t39 * (p.i5xz * t47 + p.i5yz * t48 + p.i5zz * t39);
+    let t232 = p.m5 * t217;
+    let t233 = p.m5 * t218;
+    let t234 = p.m5 * t219;
+    let t235 = p.m5 * (t217 * t217 + t218 * t218 + t219 * t219);
+    let t236 = t226 - t217 * t232 + t235;
+    let t237 = t227 - t218 * t232;
+    let t238 = t228 - t219 * t232;
+    let t239 = t229 + t235 - t218 * t233;
+    let t240 = t230 - t219 * t233;
+    let t241 = t231 + t235 - t219 * t234;
+    let t242 = t208 + t206 * t219 - t207 * t218;
+    let t243 = t209 + t207 * t217 - t205 * t219;
+    let t244 = t210 + t205 * t218 - t206 * t217;
+    let t245 = t206 * t228;
+    let t246 = t207 * t227;
+    let t247 = t205 * t230;
+    let t248 = p.m5 * t242;
+    let t249 = p.m5 * t243;
+    let t250 = p.m5 * t244;
+    let t251 = p.m5 * (t217 * t242 + t218 * t243 + t219 * t244);
+    let t252 = t47 * t55 - t44 * t58;
+    let t253 = t41 * t58 - t47 * t52;
+    let t254 = t44 * t52 - t41 * t55;
+    let t255 = t205 + dq6 * t41;
+    let t256 = t206 + dq6 * t44;
+    let t257 = t207 + dq6 * t47;
+    let t258 = t208 + dq6 * t252;
+    let t259 = t209 + dq6 * t253;
+    let t260 = t210 + dq6 * t254;
+    let t261 = t47 * t256 - t44 * t257;
+    let t262 = t41 * t257 - t47 * t255;
+    let t263 = t44 * t255 - t41 * t256;
+    let t264 = t254 * t256 - t253 * t257 + t47 * t259 - t44 * t260;
+    let t265 = t252 * t257 - t254 * t255 + t41 * t260 - t47 * t258;
+    let t266 = t253 * t255 - t252 * t256 + t44 * t258 - t41 * t259;
+    let t267 = t52 + p.c6x * t41 + p.c6y * t50 + p.c6z * t51;
+    let t268 = t55 + p.c6x * t44 + p.c6y * t53 + p.c6z * t54;
+    let t269 = t58 + p.c6x * t47 + p.c6y * t56 + p.c6z * t57;
+    let t270 = p.i6xx * t41 + p.i6xy * t50 + p.i6xz * t51;
+    let t271 = p.i6xy * t41 + p.i6yy * t50 + p.i6yz * t51;
+    let t272 = p.i6xz * t41 + p.i6yz * t50 + p.i6zz * t51;
+    let t273 = p.i6xx * t44 + p.i6xy * t53 + p.i6xz * t54;
+    let t274 = p.i6xy * t44 + p.i6yy * t53 + p.i6yz * t54;
+    let t275 = p.i6xz * t44 + p.i6yz * t53 + p.i6zz * t54;
+    let t276 = t41 * t270 + t50 * t271 + t51 * t272;
+    let t277 = t44 * t270 + t53 * t271 + t54 * t272;
+    let t278 = t47 * t270 + t56 * t271 + t57 * t272;
+    let t279 = t44 * t273 + t53 * t274 + t54 * t275;
+    let t280 = t47 * t273 + t56 * t274 + t57 * t275;
+    let t281 = t47 * (p.i6xx * t47 + p.i6xy * t56 + p.i6xz * t57)
+        + t56 * (p.i6xy * t47 + p.i6yy * t56 + p.i6yz * t57)
+        + t57 * (p.i6xz * t47 + p.i6yz * t56 + p.i6zz * t57);
+    let t282 = p.m6 * t267;
+    let t283 = p.m6 * t268;
+    let t284 = p.m6 * t269;
+    let t285 = p.m6 * (t267 * t267 + t268 * t268 + t269 * t269);
+    let t286 = t276 - t267 * t282 + t285;
+    let t287 = t277 - t268 * t282;
+    let t288 = t278 - t269 * t282;
+    let t289 = t279 + t285 - t268 * t283;
+    let t290 = t280 - t269 * t283;
+    let t291 = t281 + t285 - t269 * t284;
+    let t292 = t258 + t256 * t269 - t257 * t268;
+    let t293 = t259 + t257 * t267 - t255 * t269;
+    let t294 = t260 + t255 * t268 - t256 * t267;
+    let t295 = t256 * t278;
+    let t296 = t257 * t277;
+    let t297 = t255 * t280;
+    let t298 = p.m6 * t292;
+    let t299 = p.m6 * t293;
+    let t300 = p.m6 * t294;
+    let t301 = p.m6 * (t267 * t292 + t268 * t293 + t269 * t294);
+    let t302 = 2.0 * t295 - 2.0 * t296 + 2.0 * t301 - 2.0 * t267 * t298;
+    let t303 = t257 * t276 - t255 * t278 + t256 * t280 - t257 * t279 - t268 * t298
+        - t267 * t299;
+    let t304 = t255 * t277 - t256 * t276 + t256 * t281 - t257 * t280 - t269 * t298
+        - t267 * t300;
+    let t305 = 2.0 * t296 - 2.0 * t297 + 2.0 * t301 - 2.0 * t268 * t299;
+    let t306 = t255 * t279 - t256 * t277 + t257 * t278 - t255 * t281 - t269 * t299
+        - t268 * t300;
+    let t307 = 2.0 * t297 - 2.0 * t295 + 2.0 * t301 - 2.0 * t269 * t300;
+    let t308 = t255 * t286 + t256 * t287 + t257 * t288 + t260 * t283 - t259 * t284;
+    let t309 = t255 * t287 + t256 * t289 + t257 * t290 + t258 * t284 - t260 * t282;
+    let t310 = t255 * t288 + t256 * t290 + t257 * t291 + t259 * t282 - t258 * t283;
+    let t311 = p.m6 * t258 - t257 * t283 + t256 * t284;
+    let t312 = p.m6 * t259 - t255 * t284 + t257 * t282;
+    let t313 = p.m6 * t260 - t256 * t282 + t255 * t283;
+    let t314 = t41 * t286 + t44 * t287 + t47 * t288 + t254 * t283 - t253 * t284;
+    let t315 = t41 * t287 + t44 * t289 + t47 * t290 + t252 * t284 - t254 * t282;
+    let t316 = t41 * t288 + t44 * t290 + t47 * t291 + t253 * t282 - t252 * t283;
+    let t317 = p.m6 * t252 - t47 * t283 + t44 * t284;
+    let t318 = p.m6 * t253 - t41 * t284 + t47 * t282;
+    let t319 = p.m6 * t254 - t44 * t282 + t41 * t283;
+    let t320 = t41 * t302;
+    let t321 = t44 * t303;
+    let t322 = t47 * t304;
+    let t323 = t41 * t303;
+    let t324 = t44 * t305;
+    let t325 = t47 * t306;
+    let t326 = t41 * t304;
+    let t327 = t44 * t306;
+    let t328 = t47 * t307;
+    let t329 = t254 * t299;
+    let t330 = t253 * t300;
+    let t331 = t252 * t300;
+    let t332 = t254 * t298;
+    let t333 = t253 * t298;
+    let t334 = t252 * t299;
+    let t335 = t47 * t299;
+    let t336 = t44 * t300;
+    let t337 = t41 * t300;
+    let t338 = t47 * t298;
+    let t339 = t44 * t298;
+    let t340 = t41 * t299;
+    let t341 = t44 * t310;
+    let t342 = t47 * t309;
+    let t343 = t47 * t308;
+    let t344 = t41 * t310;
+    let t345 = t41 * t309;
+    let t346 = t44 * t308;
+    let t347 = t253 * t313;
+    let t348 = t254 * t312;
+    let t349 = t254 * t311;
+    let t350 = t252 * t313;
+    let t351 = t252 * t312;
+    let t352 = t253 * t311;
+    let t353 = t44 * t313;
+    let t354 = t47 * t312;
+    let t355 = t47 * t311;
+    let t356 = t41 * t313;
+    let t357 = t41 * t312;
+    let t358 = t44 * t311;
+    let t359 = t261 * t286 + t262 * t287 + t263 * t288 + t266 * t283 - t265 * t284
+        + 0.5 * t320 + 0.5 * t321 + 0.5 * t322 + 0.5 * t329 - 0.5 * t330 + 0.5 * t341
+        - 0.5 * t342 + 0.5 * t347 - 0.5 * t348;
+    let t360 = t261 * t287 + t262 * t289 + t263 * t290 + t264 * t284 - t266 * t282
+        + 0.5 * t323 + 0.5 * t324 + 0.5 * t325 + 0.5 * t331 - 0.5 * t332 + 0.5 * t343
+        - 0.5 * t344 + 0.5 * t349 - 0.5 * t350;
+    let t361 = t261 * t288 + t262 * t290 + t263 * t291 + t265 * t282 - t264 * t283
+        + 0.5 * t326 + 0.5 * t327 + 0.5 * t328 + 0.5 * t333 - 0.5 * t334 + 0.5 * t345
+        - 0.5 * t346 + 0.5 * t351 - 0.5 * t352;
+    let t362 = p.m6 * t264 - t263 * t283 + t262 * t284 - 0.5 * t335 + 0.5 * t336
+        + 0.5 * t353 - 0.5 * t354;
+    let t363 = p.m6 * t265 - t261 * t284 + t263 * t282 - 0.5 * t337 + 0.5 * t338
+        + 0.5 * t355 - 0.5 * t356;
+    let t364 = p.m6 * t266 - t262 * t282 + t261 * t283 - 0.5 * t339 + 0.5 * t340
+        + 0.5 * t357 - 0.5 * t358;
+    let t365 = 0.5 * t320 + 0.5 * t321 + 0.5 * t322 + 0.5 * t329 - 0.5 * t330
+        - 0.5 * t341 + 0.5 * t342 - 0.5 * t347 + 0.5 * t348;
+    let t366 = 0.5 * t323 + 0.5 * t324 + 0.5 * t325 + 0.5 * t331 - 0.5 * t332
+        - 0.5 * t343 + 0.5 * t344 - 0.5 * t349 + 0.5 * t350;
+    let t367 = 0.5 * t326 + 0.5 * t327 + 0.5 * t328 + 0.5 * t333 - 0.5 * t334
+        - 0.5 * t345 + 0.5 * t346 - 0.5 * t351 + 0.5 * t352;
+    let t368 = 0.5 * t336 - 0.5 * t335 - 0.5 * t353 + 0.5 * t354;
+    let t369 = 0.5 * t338 - 0.5 * t337 - 0.5 * t355 + 0.5 * t356;
+    let t370 = 0.5 * t340 - 0.5 * t339 - 0.5 * t357 + 0.5 * t358;
+    let t371 = p.m5 + p.m6;
+    let t372 = t232 + t282;
+    let t373 = t233 + t283;
+    let t374 = t234 + t284;
+    let t375 = t236 + t286;
+    let t376 = t237 + t287;
+    let t377 = t238 + t288;
+    let t378 = t239 + t289;
+    let t379 = t240 + t290;
+    let t380 = t241 + t291;
+    let t381 = t248 + t298;
+    let t382 = t249 + t299;
+    let t383 = t250 + t300;
+    let t384 = (2.0 * t245 - 2.0 * t246 + 2.0 * t251 - 2.0 * t217 * t248) + t302;
+    let t385 = (t207 * t226 - t205 * t228 + t206 * t230 - t207 * t229 - t218 * t248
+        - t217 * t249) + t303;
+    let t386 = (t205 * t227 - t206 * t226 + t206 * t231 - t207 * t230 - t219 * t248
+        - t217 * t250) + t304;
+    let t387 = (2.0 * t246 - 2.0 * t247 + 2.0 * t251 - 2.0 * t218 * t249) + t305;
+    let t388 = (t205 * t229 - t206 * t227 + t207 * t228 - t205 * t231 - t219 * t249
+        - t218 * t250) + t306;
+    let t389 = (2.0 * t247 - 2.0 * t245 + 2.0 * t251 - 2.0 * t219 * t250) + t307;
+    let t390 = (t205 * t236 + t206 * t237 + t207 * t238 + t210 * t233 - t209 * t234)
+        + t308;
+    let t391 = (t205 * t237 + t206 * t239 + t207 * t240 + t208 * t234 - t210 * t232)
+        + t309;
+    let t392 = (t205 * t238 + t206 * t240 + t207 * t241 + t209 * t232 - t208 * t233)
+        + t310;
+    let t393 = (p.m5 * t208 - t207 * t233 + t206 * t234) + t311;
+    let t394 = (p.m5 * t209 - t205 * t234 + t207 * t232) + t312;
+    let t395 = (p.m5 * t210 - t206 * t232 + t205 * t233) + t313;
+    let t396 = t33 * t375 + t36 * t376 + t39 * t377 + t204 * t373 - t203 * t374;
+    let t397 = t33 * t376 + t36 * t378 + t39 * t379 + t202 * t374 - t204 * t372;
+    let t398 = t33 * t377 + t36 * t379 + t39 * t380 + t203 * t372 - t202 * t373;
+    let t399 = t202 * t371 - t39 * t373 + t36 * t374;
+    let t400 = t203 * t371 - t33 * t374 + t39 * t372;
+    let t401 = t204 * t371 - t36 * t372 + t33 * t373;
+    let t402 = t33 * t384;
+    let t403 = t36 * t385;
+    let t404 = t39 * t386;
+    let t405 = t33 * t385;
+    let t406 = t36 * t387;
+    let t407 = t39 * t388;
+    let t408 = t33 * t386;
+    let t409 = t36 * t388;
+    let t410 = t39 * t389;
+    let t411 = t204 * t382;
+    let t412 = t203 * t383;
+    let t413 = t202 * t383;
+    let t414 = t204 * t381;
+    let t415 = t203 * t381;
+    let t416 = t202 * t382;
+    let t417 = t39 * t382;
+    let t418 = t36 * t383;
+    let t419 = t33 * t383;
+    let t420 = t39 * t381;
+    let t421 = t36 * t381;
+    let t422 = t33 * t382;
+    let t423 = t36 * t392;
+    let t424 = t39 * t391;
+    let t425 = t39 * t390;
+    let t426 = t33 * t392;
+    let t427 = t33 * t391;
+    let t428 = t36 * t390;
+    let t429 = t203 * t395;
+    let t430 = t204 * t394;
+    let t431 = t204 * t393;
+    let t432 = t202 * t395;
+    let t433 = t202 * t394;
+    let t434 = t203 * t393;
+    let t435 = t36 * t395;
+    let t436 = t39 * t394;
+    let t437 = t39 * t393;
+    let t438 = t33 * t395;
+    let t439 = t33 * t394;
+    let t440 = t36 * t393;
+    let t441 = t211 * t377 + t212 * t379 + t213 * t380 + t215 * t372 - t214 * t373
+        + 0.5 * t408 + 0.5 * t409 + 0.5 * t410 + 0.5 * t415 - 0.5 * t416 + 0.5 * t427
+        - 0.5 * t428 + 0.5 * t433 - 0.5 * t434;
+    let t442 = t214 * t371 - t213 * t373 + t212 * t374 - 0.5 * t417 + 0.5 * t418
+        + 0.5 * t435 - 0.5 * t436;
+    let t443 = t215 * t371 - t211 * t374 + t213 * t372 - 0.5 * t419 + 0.5 * t420
+        + 0.5 * t437 - 0.5 * t438;
+    let t444 = t216 * t371 - t212 * t372 + t211 * t373 - 0.5 * t421 + 0.5 * t422
+        + 0.5 * t439 - 0.5 * t440;
+    let t445 = 0.5 * t418 - 0.5 * t417 - 0.5 * t435 + 0.5 * t436;
+    let t446 = 0.5 * t420 - 0.5 * t419 - 0.5 * t437 + 0.5 * t438;
+    let t447 = 0.5 * t422 - 0.5 * t421 - 0.5 * t439 + 0.5 * t440;
+    let t448 = p.m4 + t371;
+    let t449 = t182 + t372;
+    let t450 = t183 + t373;
+    let t451 = t184 + t374;
+    let t452 = t186 + t375;
+    let t453 = t187 + t376;
+    let t454 = t188 + t377;
+    let t455 = t189 + t378;
+    let t456 = t190 + t379;
+    let t457 = t191 + t380;
+    let t458 = t198 + t381;
+    let t459 = t199 + t382;
+    let t460 = t200 + t383;
+    let t461 = (2.0 * t195 - 2.0 * t196 + 2.0 * t201 - 2.0 * t168 * t198) + t384;
+    let t462 = (dq1 * t176 - t159 * t178 + t160 * t180 - dq1 * t179 - t169 * t198
+        - t168 * t199) + t385;
+    let t463 = (t159 * t177 - t160 * t176 + t160 * t181 - dq1 * t180 - t170 * t198
+        - t168 * t200) + t386;
+    let t464 = (2.0 * t196 - 2.0 * t197 + 2.0 * t201 - 2.0 * t169 * t199) + t387;
+    let t465 = (t159 * t179 - t160 * t177 + dq1 * t178 - t159 * t181 - t170 * t199
+        - t169 * t200) + t388;
+    let t466 = (t159 * t186 + t160 * t187 + dq1 * t188 + t163 * t183 - t162 * t184)
+        + t390;
+    let t467 = (t159 * t187 + t160 * t189 + dq1 * t190 + t161 * t184 - t163 * t182)
+        + t391;
+    let t468 = (t159 * t188 + t160 * t190 + dq1 * t191 + t162 * t182 - t161 * t183)
+        + t392;
+    let t469 = (p.m4 * t161 - dq1 * t183 + t160 * t184) + t393;
+    let t470 = (p.m4 * t162 - t159 * t184 + dq1 * t182) + t394;
+    let t471 = (p.m4 * t163 - t160 * t182 + t159 * t183) + t395;
+    let t472 = t14 * t452 + t13 * t453 + t158 * t450 - t157 * t451;
+    let t473 = t14 * t453 + t13 * t455 + t156 * t451 - t158 * t449;
+    let t474 = t14 * t454 + t13 * t456 + t157 * t449 - t156 * t450;
+    let t475 = t156 * t448 + t13 * t451;
+    let t476 = t157 * t448 - t14 * t451;
+    let t477 = t158 * t448 - t13 * t449 + t14 * t450;
+    let t478 = t14 * t461;
+    let t479 = t13 * t462;
+    let t480 = t14 * t462;
+    let t481 = t13 * t464;
+    let t482 = t14 * t463;
+    let t483 = t13 * t465;
+    let t484 = t158 * t459;
+    let t485 = t157 * t460;
+    let t486 = t156 * t460;
+    let t487 = t158 * t458;
+    let t488 = t157 * t458;
+    let t489 = t156 * t459;
+    let t490 = t13 * t460;
+    let t491 = t14 * t460;
+    let t492 = t13 * t458;
+    let t493 = t14 * t459;
+    let t494 = t13 * t468;
+    let t495 = t14 * t468;
+    let t496 = t14 * t467;
+    let t497 = t13 * t466;
+    let t498 = t157 * t471;
+    let t499 = t158 * t470;
+    let t500 = t158 * t469;
+    let t501 = t156 * t471;
+    let t502 = t156 * t470;
+    let t503 = t157 * t469;
+    let t504 = t13 * t471;
+    let t505 = t14 * t471;
+    let t506 = t14 * t470;
+    let t507 = t13 * t469;
+    let t508 = t70 * t454 + t71 * t456 + t164 * t457 + t166 * t449 - t165 * t450
+        + 0.5 * t482 + 0.5 * t483 + 0.5 * t488 - 0.5 * t489 + 0.5 * t496 - 0.5 * t497
+        + 0.5 * t502 - 0.5 * t503;
+    let t509 = t165 * t448 - t164 * t450 + t71 * t451 + 0.5 * t490 + 0.5 * t504;
+    let t510 = t166 * t448 - t70 * t451 + t164 * t449 - 0.5 * t491 - 0.5 * t505;
+    let t511 = 0.5 * t490 - 0.5 * t504;
+    let t512 = 0.5 * t505 - 0.5 * t491;
+    let t513 = 0.5 * t493 - 0.5 * t492 - 0.5 * t506 + 0.5 * t507;
+    let t514 = p.m3 + t448;
+    let t515 = t136 + t449;
+    let t516 = t137 + t450;
+    let t517 = t138 + t451;
+    let t518 = t140 + t452;
+    let t519 = t141 + t453;
+    let t520 = t142 + t454;
+    let t521 = t143 + t455;
+    let t522 = t144 + t456;
+    let t523 = t145 + t457;
+    let t524 = t152 + t458;
+    let t525 = t153 + t459;
+    let t526 = t154 + t460;
+    let t527 = (2.0 * t149 - 2.0 * t150 + 2.0 * t155 - 2.0 * t122 * t152) + t461;
+    let t528 = (dq1 * t130 - t113 * t132 + t114 * t134 - dq1 * t133 - t123 * t152
+        - t122 * t153) + t462;
+    let t529 = (t113 * t131 - t114 * t130 + t114 * t135 - dq1 * t134 - t124 * t152
+        - t122 * t154) + t463;
+    let t530 = (2.0 * t150 - 2.0 * t151 + 2.0 * t155 - 2.0 * t123 * t153) + t464;
+    let t531 = (t113 * t133 - t114 * t131 + dq1 * t132 - t113 * t135 - t124 * t153
+        - t123 * t154) + t465;
+    let t532 = (t113 * t140 + t114 * t141 + dq1 * t142 + t117 * t137 - t116 * t138)
+        + t466;
+    let t533 = (t113 * t141 + t114 * t143 + dq1 * t144 + t115 * t138 - t117 * t136)
+        + t467;
+    let t534 = (t113 * t142 + t114 * t144 + dq1 * t145 + t116 * t136 - t115 * t137)
+        + t468;
+    let t535 = (p.m3 * t115 - dq1 * t137 + t114 * t138) + t469;
+    let t536 = (p.m3 * t116 - t113 * t138 + dq1 * t136) + t470;
+    let t537 = (p.m3 * t117 - t114 * t136 + t113 * t137) + t471;
+    let t538 = t14 * t518 + t13 * t519 + t112 * t516 - t111 * t517;
+    let t539 = t14 * t519 + t13 * t521 + t110 * t517 - t112 * t515;
+    let t540 = t14 * t520 + t13 * t522 + t111 * t515 - t110 * t516;
+    let t541 = t110 * t514 + t13 * t517;
+    let t542 = t111 * t514 - t14 * t517;
+    let t543 = t112 * t514 - t13 * t515 + t14 * t516;
+    let t544 = t14 * t527;
+    let t545 = t13 * t528;
+    let t546 = t14 * t528;
+    let t547 = t13 * t530;
+    let t548 = t14 * t529;
+    let t549 = t13 * t531;
+    let t550 = t112 * t525;
+    let t551 = t111 * t526;
+    let t552 = t110 * t526;
+    let t553 = t112 * t524;
+    let t554 = t111 * t524;
+    let t555 = t110 * t525;
+    let t556 = t13 * t526;
+    let t557 = t14 * t526;
+    let t558 = t13 * t534;
+    let t559 = t14 * t534;
+    let t560 = t14 * t533;
+    let t561 = t13 * t532;
+    let t562 = t111 * t537;
+    let t563 = t112 * t536;
+    let t564 = t112 * t535;
+    let t565 = t110 * t537;
+    let t566 = t110 * t536;
+    let t567 = t111 * t535;
+    let t568 = t13 * t537;
+    let t569 = t14 * t537;
+    let t570 = t70 * t520 + t71 * t522 + t118 * t523 + t120 * t515 - t119 * t516
+        + 0.5 * t548 + 0.5 * t549 + 0.5 * t554 - 0.5 * t555 + 0.5 * t560 - 0.5 * t561
+        + 0.5 * t566 - 0.5 * t567;
+    let t571 = 0.5 * t556 - 0.5 * t568;
+    let t572 = 0.5 * t569 - 0.5 * t557;
+    let t573 = p.m2 + t514;
+    let t574 = t90 + t515;
+    let t575 = t91 + t516;
+    let t576 = t92 + t517;
+    let t577 = t95 + t519;
+    let t578 = t96 + t520;
+    let t579 = t98 + t522;
+    let t580 = t99 + t523;
+    let t581 = t108 + t526;
+    let t582 = (dq1 * t84 - t66 * t86 + t67 * t88 - dq1 * t87 - t77 * t106 - t76 * t107)
+        + t528;
+    let t583 = (t66 * t96 + t67 * t98 + dq1 * t99 + t69 * t90 - t68 * t91) + t534;
+    let t584 = (t66 * t91 - t67 * t90) + t537;
+    let t585 = t14 * (t94 + t518) + t13 * t577 - t65 * t576;
+    let t586 = t14 * t577 + t13 * (t97 + t521) + t64 * t576;
+    let t587 = t14 * t578 + t13 * t579 + t65 * t574 - t64 * t575;
+    let t588 = t64 * t573 + t13 * t576;
+    let t589 = t65 * t573 - t14 * t576;
+    let t590 = t14
+        * ((t66 * t85 - t67 * t84 + t67 * t89 - dq1 * t88 - t78 * t106 - t76 * t108)
+            + t529);
+    let t591 = t13
+        * ((t66 * t87 - t67 * t85 + dq1 * t86 - t66 * t89 - t78 * t107 - t77 * t108)
+            + t531);
+    let t592 = t65 * (t106 + t524);
+    let t593 = t64 * (t107 + t525);
+    let t594 = t14 * ((t66 * t95 + t67 * t97 + dq1 * t98 + t68 * t92) + t533);
+    let t595 = t13 * ((t66 * t94 + t67 * t95 + dq1 * t96 - t69 * t92) + t532);
+    let t596 = t64 * ((p.m2 * t69 - t66 * t92 + dq1 * t90) + t536);
+    let t597 = t65 * ((p.m2 * t68 - dq1 * t91 + t67 * t92) + t535);
+    let t598 = t70 * t578 + t71 * t579 + t72 * t580 + t74 * t574 - t73 * t575
+        + 0.5 * t590 + 0.5 * t591 + 0.5 * t592 - 0.5 * t593 + 0.5 * t594 - 0.5 * t595
+        + 0.5 * t596 - 0.5 * t597;
+    let t599 = (p.i1zz + p.m1 * (t61 * t61 + t62 * t62 + t63 * t63) - t63 * (p.m1 * t63))
+        + t580;
+    let t600 = 0.5
+        * (2.0 * p.m1 * (t61 * (-dq1 * t62) + t62 * (dq1 * t61))
+            + ((2.0 * t105 - 2.0 * t103 + 2.0 * t109 - 2.0 * t78 * t108)
+                + ((2.0 * t151 - 2.0 * t149 + 2.0 * t155 - 2.0 * t124 * t154)
+                    + ((2.0 * t197 - 2.0 * t195 + 2.0 * t201 - 2.0 * t170 * t200)
+                        + t389))));
+    let t601 = t14 * t538;
+    let t602 = t13 * t539;
+    let t603 = t14 * t472;
+    let t604 = t13 * t473;
+    let t605 = t14
+        * (t70 * t452 + t71 * t453 + t164 * t454 + t167 * t450 - t166 * t451 + 0.5 * t478
+            + 0.5 * t479 + 0.5 * t484 - 0.5 * t485 + 0.5 * t494 + 0.5 * t498
+            - 0.5 * t499);
+    let t606 = t13
+        * (t70 * t453 + t71 * t455 + t164 * t456 + t165 * t451 - t167 * t449 + 0.5 * t480
+            + 0.5 * t481 + 0.5 * t486 - 0.5 * t487 - 0.5 * t495 + 0.5 * t500
+            - 0.5 * t501);
+    let t607 = t14 * t396;
+    let t608 = t13 * t397;
+    let t609 = t14
+        * (t211 * t375 + t212 * t376 + t213 * t377 + t216 * t373 - t215 * t374
+            + 0.5 * t402 + 0.5 * t403 + 0.5 * t404 + 0.5 * t411 - 0.5 * t412 + 0.5 * t423
+            - 0.5 * t424 + 0.5 * t429 - 0.5 * t430);
+    let t610 = t13
+        * (t211 * t376 + t212 * t378 + t213 * t379 + t214 * t374 - t216 * t372
+            + 0.5 * t405 + 0.5 * t406 + 0.5 * t407 + 0.5 * t413 - 0.5 * t414 + 0.5 * t425
+            - 0.5 * t426 + 0.5 * t431 - 0.5 * t432);
+    let t611 = t14 * t314;
+    let t612 = t13 * t315;
+    let t613 = t14 * t359;
+    let t614 = t13 * t360;
+    let t615 = t70 * t538;
+    let t616 = t71 * t539;
+    let t617 = t14
+        * (0.5 * t544 + 0.5 * t545 + 0.5 * t550 - 0.5 * t551 - 0.5 * t558 - 0.5 * t562
+            + 0.5 * t563);
+    let t618 = t13
+        * (0.5 * t546 + 0.5 * t547 + 0.5 * t552 - 0.5 * t553 + 0.5 * t559 - 0.5 * t564
+            + 0.5 * t565);
+    let t619 = t70 * t472;
+    let t620 = t71 * t473;
+    let t621 = t14
+        * (0.5 * t478 + 0.5 * t479 + 0.5 * t484 - 0.5 * t485 - 0.5 * t494 - 0.5 * t498
+            + 0.5 * t499);
+    let t622 = t13
+        * (0.5 * t480 + 0.5 * t481 + 0.5 * t486 - 0.5 * t487 + 0.5 * t495 - 0.5 * t500
+            + 0.5 * t501);
+    let t623 = t70 * t396;
+    let t624 = t71 * t397;
+    let t625 = t14
+        * (0.5 * t402 + 0.5 * t403 + 0.5 * t404 + 0.5 * t411 - 0.5 * t412 - 0.5 * t423
+            + 0.5 * t424 - 0.5 * t429 + 0.5 * t430);
+    let t626 = t13
+        * (0.5 * t405 + 0.5 * t406 + 0.5 * t407 + 0.5 * t413 - 0.5 * t414 - 0.5 * t425
+            + 0.5 * t426 - 0.5 * t431 + 0.5 * t432);
+    let t627 = t70 * t314;
+    let t628 = t71 * t315;
+    let t629 = t14 * t365;
+    let t630 = t13 * t366;
+    let t631 = 1.0 / t599;
+    let t632 = t587 * t631;
+    let t633 = t540 * t631;
+    let t634 = t474 * t631;
+    let t635 = t398 * t631;
+    let t636 = t316 * t631;
+    let t637 = t14 * t585 + t13 * t586 + t64 * t588 + t65 * t589 - t599 * t632 * t632;
+    let t638 = 1.0 / t637;
+    let t639 = t638 * (t601 + t602 + t64 * t541 + t65 * t542 - t599 * t632 * t633);
+    let t640 = t638 * (t603 + t604 + t64 * t475 + t65 * t476 - t599 * t632 * t634);
+    let t641 = t638 * (t607 + t608 + t64 * t399 + t65 * t400 - t599 * t632 * t635);
+    let t642 = t638 * (t611 + t612 + t64 * t317 + t65 * t318 - t599 * t632 * t636);
+    let t643 = t601 + t602 + t110 * t541 + t111 * t542 + t112 * t543 - t599 * t633 * t633
+        - t637 * t639 * t639;
+    let t644 = 1.0 / t643;
+    let t645 = t644
+        * (t603 + t604 + t110 * t475 + t111 * t476 + t112 * t477 - t599 * t633 * t634
+            - t637 * t639 * t640);
+    let t646 = t644
+        * (t607 + t608 + t110 * t399 + t111 * t400 + t112 * t401 - t599 * t633 * t635
+            - t637 * t639 * t641);
+    let t647 = t644
+        * (t611 + t612 + t110 * t317 + t111 * t318 + t112 * t319 - t599 * t633 * t636
+            - t637 * t639 * t642);
+    let t648 = t603 + t604 + t156 * t475 + t157 * t476 + t158 * t477 - t599 * t634 * t634
+        - t637 * t640 * t640 - t643 * t645 * t645;
+    let t649 = 1.0 / t648;
+    let t650 = t649
+        * (t607 + t608 + t156 * t399 + t157 * t400 + t158 * t401 - t599 * t634 * t635
+            - t637 * t640 * t641 - t643 * t645 * t646);
+    let t651 = t649
+        * (t611 + t612 + t156 * t317 + t157 * t318 + t158 * t319 - t599 * t634 * t636
+            - t637 * t640 * t642 - t643 * t645 * t647);
+    let t652 = t33 * t396 + t36 * t397 + t39 * t398 + t202 * t399 + t203 * t400
+        + t204 * t401 - t599 * t635 * t635 - t637 * t641 * t641 - t643 * t646 * t646
+        - t648 * t650 * t650;
+    let t653 = 1.0 / t652;
+    let t654 = t653
+        * (t33 * t314 + t36 * t315 + t39 * t316 + t202 * t317 + t203 * t318 + t204 * t319
+            - t599 * t635 * t636 - t637 * t641 * t642 - t643 * t646 * t647
+            - t648 * t650 * t651);
+    let t655 = 1.0
+        / (p.i6xx + p.m6 * (t11 + t12) - t599 * t636 * t636 - t637 * t642 * t642
+            - t643 * t647 * t647 - t648 * t651 * t651 - t652 * t654 * t654);
+    let t656 = -t632;
+    let t657 = -t633 - t639 * t656;
+    let t658 = -t639;
+    let t659 = -t634 - t640 * t656 - t645 * t657;
+    let t660 = -t640 - t645 * t658;
+    let t661 = -t645;
+    let t662 = -t635 - t641 * t656 - t646 * t657 - t650 * t659;
+    let t663 = -t641 - t646 * t658 - t650 * t660;
+    let t664 = -t646 - t650 * t661;
+    let t665 = -t650;
+    let t666 = -t636 - t642 * t656 - t647 * t657 - t651 * t659 - t654 * t662;
+    let t667 = -t642 - t647 * t658 - t651 * t660 - t654 * t663;
+    let t668 = -t647 - t651 * t661 - t654 * t664;
+    let t669 = -t651 - t654 * t665;
+    let t670 = -t654;
+    let t671 = t638 * t656 + t644 * t657 * t658 + t649 * t659 * t660 + t653 * t662 * t663
+        + t655 * t666 * t667;
+    let t672 = t644 * t657 + t649 * t659 * t661 + t653 * t662 * t664
+        + t655 * t666 * t668;
+    let t673 = t649 * t659 + t653 * t662 * t665 + t655 * t666 * t669;
+    let t674 = t653 * t662 + t655 * t666 * t670;
+    let t675 = t655 * t666;
+    let t676 = t644 * t658 + t649 * t660 * t661 + t653 * t663 * t664
+        + t655 * t667 * t668;
+    let t677 = t649 * t660 + t653 * t663 * t665 + t655 * t667 * t669;
+    let t678 = t653 * t663 + t655 * t667 * t670;
+    let t679 = t655 * t667;
+    let t680 = t649 * t661 + t653 * t664 * t665 + t655 * t668 * t669;
+    let t681 = t653 * t664 + t655 * t668 * t670;
+    let t682 = t655 * t668;
+    let t683 = t653 * t665 + t655 * t669 * t670;
+    let t684 = t655 * t669;
+    let t685 = t655 * t670;
+    let t686 = (0.5 * t590 + 0.5 * t591 + 0.5 * t592 - 0.5 * t593 - 0.5 * t594
+        + 0.5 * t595 - 0.5 * t596 + 0.5 * t597) - t600 * t632;
+    let t687 = (0.5 * t548 + 0.5 * t549 + 0.5 * t554 - 0.5 * t555 - 0.5 * t560
+        + 0.5 * t561 - 0.5 * t566 + 0.5 * t567) - t600 * t633 - t639 * t686;
+    let t688 = (0.5 * t482 + 0.5 * t483 + 0.5 * t488 - 0.5 * t489 - 0.5 * t496
+        + 0.5 * t497 - 0.5 * t502 + 0.5 * t503) - t600 * t634 - t640 * t686
+        - t645 * t687;
+    let t689 = (0.5 * t408 + 0.5 * t409 + 0.5 * t410 + 0.5 * t415 - 0.5 * t416
+        - 0.5 * t427 + 0.5 * t428 - 0.5 * t433 + 0.5 * t434) - t600 * t635 - t641 * t686
+        - t646 * t687 - t650 * t688;
+    let t690 = t655
+        * (t367 - t600 * t636 - t642 * t686 - t647 * t687 - t651 * t688 - t654 * t689);
+    let t691 = t653 * t689 - t654 * t690;
+    let t692 = t649 * t688 - t650 * t691 - t651 * t690;
+    let t693 = t644 * t687 - t645 * t692 - t646 * t691 - t647 * t690;
+    let t694 = t638 * t686 - t639 * t693 - t640 * t692 - t641 * t691 - t642 * t690;
+    let t695 = t70 * t585 + t71 * t586 + t72 * t587 + t73 * t588 + t74 * t589
+        + t75 * (t14 * t575 - t13 * t574)
+        + t14
+            * (0.5 * t14
+                * ((2.0 * t103 - 2.0 * t104 + 2.0 * t109 - 2.0 * t76 * t106) + t527)
+                + 0.5 * t13 * t582 - 0.5 * t65 * t581 - 0.5 * t13 * t583
+                - 0.5 * t65 * t584)
+        + t13
+            * (0.5 * t14 * t582
+                + 0.5 * t13
+                    * ((2.0 * t104 - 2.0 * t105 + 2.0 * t109 - 2.0 * t77 * t107) + t530)
+                + 0.5 * t64 * t581 + 0.5 * t14 * t583 + 0.5 * t64 * t584)
+        + t64 * (0.5 * t13 * t581 - 0.5 * t13 * t584)
+        + t65 * (0.5 * t14 * t584 - 0.5 * t14 * t581) - t598 * t632;
+    let t696 = t615 + t616 + t72 * t540 + t73 * t541 + t74 * t542 + t75 * t543 + t617
+        + t618 + t64 * t571 + t65 * t572 - t598 * t633 - t639 * t695;
+    let t697 = t619 + t620 + t72 * t474 + t73 * t475 + t74 * t476 + t75 * t477 + t621
+        + t622 + t64 * t511 + t65 * t512 - t598 * t634 - t640 * t695 - t645 * t696;
+    let t698 = t623 + t624 + t72 * t398 + t73 * t399 + t74 * t400 + t75 * t401 + t625
+        + t626 + t64 * t445 + t65 * t446 - t598 * t635 - t641 * t695 - t646 * t696
+        - t650 * t697;
+    let t699 = t655
+        * (t627 + t628 + t72 * t316 + t73 * t317 + t74 * t318 + t75 * t319 + t629 + t630
+            + t64 * t368 + t65 * t369 - t598 * t636 - t642 * t695 - t647 * t696
+            - t651 * t697 - t654 * t698);
+    let t700 = t653 * t698 - t654 * t699;
+    let t701 = t649 * t697 - t650 * t700 - t651 * t699;
+    let t702 = t644 * t696 - t645 * t701 - t646 * t700 - t647 * t699;
+    let t703 = t638 * t695 - t639 * t702 - t640 * t701 - t641 * t700 - t642 * t699;
+    let t704 = t14
+        * (t70 * t518 + t71 * t519 + t118 * t520 + t121 * t516 - t120 * t517 + 0.5 * t544
+            + 0.5 * t545 + 0.5 * t550 - 0.5 * t551 + 0.5 * t558 + 0.5 * t562
+            - 0.5 * t563)
+        + t13
+            * (t70 * t519 + t71 * t521 + t118 * t522 + t119 * t517 - t121 * t515
+                + 0.5 * t546 + 0.5 * t547 + 0.5 * t552 - 0.5 * t553 - 0.5 * t559
+                + 0.5 * t564 - 0.5 * t565)
+        + t64 * (t119 * t514 - t118 * t516 + t71 * t517 + 0.5 * t556 + 0.5 * t568)
+        + t65 * (t120 * t514 - t70 * t517 + t118 * t515 - 0.5 * t557 - 0.5 * t569)
+        - t570 * t632;
+    let t705 = t615 + t616 + t617 + t618 + t118 * t540 + t119 * t541 + t120 * t542
+        + t121 * t543 + t110 * t571 + t111 * t572
+        + t112
+            * (0.5 * t14 * t525 - 0.5 * t13 * t524 - 0.5 * t14 * t536 + 0.5 * t13 * t535)
+        - t570 * t633 - t639 * t704;
+    let t706 = t619 + t620 + t621 + t622 + t118 * t474 + t119 * t475 + t120 * t476
+        + t121 * t477 + t110 * t511 + t111 * t512 + t112 * t513 - t570 * t634
+        - t640 * t704 - t645 * t705;
+    let t707 = t623 + t624 + t625 + t626 + t118 * t398 + t119 * t399 + t120 * t400
+        + t121 * t401 + t110 * t445 + t111 * t446 + t112 * t447 - t570 * t635
+        - t641 * t704 - t646 * t705 - t650 * t706;
+    let t708 = t655
+        * (t627 + t628 + t629 + t630 + t118 * t316 + t119 * t317 + t120 * t318
+            + t121 * t319 + t110 * t368 + t111 * t369 + t112 * t370 - t570 * t636
+            - t642 * t704 - t647 * t705 - t651 * t706 - t654 * t707);
+    let t709 = t653 * t707 - t654 * t708;
+    let t710 = t649 * t706 - t650 * t709 - t651 * t708;
+    let t711 = t644 * t705 - t645 * t710 - t646 * t709 - t647 * t708;
+    let t712 = t638 * t704 - t639 * t711 - t640 * t710 - t641 * t709 - t642 * t708;
+    let t713 = t605 + t606 + t64 * t509 + t65 * t510 - t508 * t632;
+    let t714 = t605 + t606 + t110 * t509 + t111 * t510
+        + t112
+            * (t167 * t448 - t71 * t449 + t70 * t450 - 0.5 * t492 + 0.5 * t493
+                + 0.5 * t506 - 0.5 * t507) - t508 * t633 - t639 * t713;
+    let t715 = t619 + t620 + t621 + t622 + t164 * t474 + t165 * t475 + t166 * t476
+        + t167 * t477 + t156 * t511 + t157 * t512 + t158 * t513 - t508 * t634
+        - t640 * t713 - t645 * t714;
+    let t716 = t623 + t624 + t625 + t626 + t164 * t398 + t165 * t399 + t166 * t400
+        + t167 * t401 + t156 * t445 + t157 * t446 + t158 * t447 - t508 * t635
+        - t641 * t713 - t646 * t714 - t650 * t715;
+    let t717 = t655
+        * (t627 + t628 + t629 + t630 + t164 * t316 + t165 * t317 + t166 * t318
+            + t167 * t319 + t156 * t368 + t157 * t369 + t158 * t370 - t508 * t636
+            - t642 * t713 - t647 * t714 - t651 * t715 - t654 * t716);
+    let t718 = t653 * t716 - t654 * t717;
+    let t719 = t649 * t715 - t650 * t718 - t651 * t717;
+    let t720 = t644 * t714 - t645 * t719 - t646 * t718 - t647 * t717;
+    let t721 = t638 * t713 - t639 * t720 - t640 * t719 - t641 * t718 - t642 * t717;
+    let t722 = t609 + t610 + t64 * t442 + t65 * t443 - t441 * t632;
+    let t723 = t609 + t610 + t110 * t442 + t111 * t443 + t112 * t444 - t441 * t633
+        - t639 * t722;
+    let t724 = t609 + t610 + t156 * t442 + t157 * t443 + t158 * t444 - t441 * t634
+        - t640 * t722 - t645 * t723;
+    let t725 = dq6
+        * (0.5 * t9 * (t10 * t59 + 2.0 * t9 * t60)
+            + 0.5 * t10 * (t9 * t59 - 2.0 * t10 * t60)) - t441 * t635 - t641 * t722
+        - t646 * t723 - t650 * t724;
+    let t726 = t655
+        * (t211 * t314 + t212 * t315 + t213 * t316 + t214 * t317 + t215 * t318
+            + t216 * t319 + t33 * t365 + t36 * t366 + t39 * t367 + t202 * t368
+            + t203 * t369 + t204 * t370 - t441 * t636 - t642 * t722 - t647 * t723
+            - t651 * t724 - t654 * t725);
+    let t727 = t653 * t725 - t654 * t726;
+    let t728 = t649 * t724 - t650 * t727 - t651 * t726;
+    let t729 = t644 * t723 - t645 * t728 - t646 * t727 - t647 * t726;
+    let t730 = t638 * t722 - t639 * t729 - t640 * t728 - t641 * t727 - t642 * t726;
+    let t731 = t613 + t614 + t64 * t362 + t65 * t363 - t361 * t632;
+    let t732 = t613 + t614 + t110 * t362 + t111 * t363 + t112 * t364 - t361 * t633
+        - t639 * t731;
+    let t733 = t613 + t614 + t156 * t362 + t157 * t363 + t158 * t364 - t361 * t634
+        - t640 * t731 - t645 * t732;
+    let t734 = t33 * t359 + t36 * t360 + t39 * t361 + t202 * t362 + t203 * t363
+        + t204 * t364 - t361 * t635 - t641 * t731 - t646 * t732 - t650 * t733;
+    let t735 = t655
+        * (-t361 * t636 - t642 * t731 - t647 * t732 - t651 * t733 - t654 * t734);
+    let t736 = t653 * t734 - t654 * t735;
+    let t737 = t649 * t733 - t650 * t736 - t651 * t735;
+    let t738 = t644 * t732 - t645 * t737 - t646 * t736 - t647 * t735;
+    let t739 = t638 * t731 - t639 * t738 - t640 * t737 - t641 * t736 - t642 * t735;
     (
         [
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -4635,24 +3435,24 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -(t841 * t896 - t842 * t905 - t843 * t904 - t844 * t903 - t845 * t902
-                    - t846 * t901),
-                -(t841 * t906 - t842 * t915 - t843 * t914 - t844 * t913 - t845 * t912
-                    - t846 * t911),
-                -(t841 * t916 - t842 * t925 - t843 * t924 - t844 * t923 - t845 * t922
-                    - t846 * t921),
-                -(t841 * t926 - t842 * t935 - t843 * t934 - t844 * t933 - t845 * t932
-                    - t846 * t931),
-                -(t841 * t936 - t842 * t945 - t843 * t944 - t844 * t943 - t845 * t942
-                    - t846 * t941),
-                -(t841 * t946 - t842 * t955 - t843 * t954 - t844 * t953 - t845 * t952
-                    - t846 * t951),
+                -(t600 * t631 - t632 * t694 - t633 * t693 - t634 * t692 - t635 * t691
+                    - t636 * t690),
+                -(t598 * t631 - t632 * t703 - t633 * t702 - t634 * t701 - t635 * t700
+                    - t636 * t699),
+                -(t570 * t631 - t632 * t712 - t633 * t711 - t634 * t710 - t635 * t709
+                    - t636 * t708),
+                -(t508 * t631 - t632 * t721 - t633 * t720 - t634 * t719 - t635 * t718
+                    - t636 * t717),
+                -(t441 * t631 - t632 * t730 - t633 * t729 - t634 * t728 - t635 * t727
+                    - t636 * t726),
+                -(t361 * t631 - t632 * t739 - t633 * t738 - t634 * t737 - t635 * t736
+                    - t636 * t735),
             ],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t905, -t915, -t925, -t935, -t945, -t955],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t904, -t914, -t924, -t934, -t944, -t954],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t903, -t913, -t923, -t933, -t943, -t953],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t902, -t912, -t922, -t932, -t942, -t952],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t901, -t911, -t921, -t931, -t941, -t951],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t694, -t703, -t712, -t721, -t730, -t739],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t693, -t702, -t711, -t720, -t729, -t738],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t692, -t701, -t710, -t719, -t728, -t737],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t691, -t700, -t709, -t718, -t727, -t736],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t690, -t699, -t708, -t717, -t726, -t735],
         ],
         [
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -4662,46 +3462,47 @@ pub fn state_matrices(
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [
-                t841 + t848 * t866 * t866 + t854 * t867 * t867 + t859 * t869 * t869
-                    + t863 * t872 * t872 + t865 * t876 * t876,
-                t881,
-                t882,
-                t883,
-                t884,
-                t885,
+                t631 + t638 * t656 * t656 + t644 * t657 * t657 + t649 * t659 * t659
+                    + t653 * t662 * t662 + t655 * t666 * t666,
+                t671,
+                t672,
+                t673,
+                t674,
+                t675,
             ],
             [
-                t881,
-                t848 + t854 * t868 * t868 + t859 * t870 * t870 + t863 * t873 * t873
-                    + t865 * t877 * t877,
-                t886,
-                t887,
-                t888,
-                t889,
+                t671,
+                t638 + t644 * t658 * t658 + t649 * t660 * t660 + t653 * t663 * t663
+                    + t655 * t667 * t667,
+                t676,
+                t677,
+                t678,
+                t679,
             ],
             [
-                t882,
-                t886,
-                t854 + t859 * t871 * t871 + t863 * t874 * t874 + t865 * t878 * t878,
-                t890,
-                t891,
-                t892,
+                t672,
+                t676,
+                t644 + t649 * t661 * t661 + t653 * t664 * t664 + t655 * t668 * t668,
+                t680,
+                t681,
+                t682,
             ],
             [
-                t883,
-                t887,
-                t890,
-                t859 + t863 * t875 * t875 + t865 * t879 * t879,
-                t893,
-                t894,
+                t673,
+                t677,
+                t680,
+                t649 + t653 * t665 * t665 + t655 * t669 * t669,
+                t683,
+                t684,
             ],
-            [t884, t888, t891, t893, t863 + t865 * t880 * t880, t895],
-            [t885, t889, t892, t894, t895, t865],
+            [t674, t678, t681, t683, t653 + t655 * t670 * t670, t685],
+            [t675, t679, t682, t684, t685, t655],
         ],
     )
 }
 /// The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7.
 pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
+    let q1 = x[0];
     let q2 = x[1];
     let q3 = x[2];
     let q4 = x[3];
@@ -4713,1375 +3514,934 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let dq4 = x[9];
     let dq5 = x[10];
     let dq6 = x[11];
-    let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = t0 * t2;
-    let t11 = t1 * t3;
-    let t12 = t10 - t11;
-    let t13 = p.o3x * t0;
-    let t14 = -t0 * t3 - t1 * t2;
-    let t15 = p.o3x * t1;
-    let t16 = p.o4x * t2;
-    let t17 = p.o4z * t3;
-    let t18 = t0 * t2 * t4;
-    let t19 = t0 * t3 * t5;
-    let t20 = t1 * t2 * t5;
-    let t21 = t1 * t3 * t4;
-    let t22 = t18 - t19 - t20 - t21;
-    let t23 = t0 * t2 * t5;
-    let t24 = t0 * t3 * t4;
-    let t25 = t1 * t2 * t4;
-    let t26 = t1 * t3 * t5;
-    let t27 = t23 + t24 + t25 - t26;
-    let t28 = p.o4x * t0 * t2;
-    let t29 = p.o4x * t1 * t3;
-    let t30 = p.o4z * t0 * t3;
-    let t31 = p.o4z * t1 * t2;
-    let t32 = t13 + t28 - t29 + t30 + t31;
-    let t33 = t26 - t23 - t24 - t25;
-    let t34 = p.o4x * t0 * t3;
-    let t35 = p.o4x * t1 * t2;
-    let t36 = p.o4z * t0 * t2;
-    let t37 = p.o4z * t1 * t3;
-    let t38 = p.o2z - t15 - t34 - t35 + t36 - t37;
-    let t39 = t2 * t4 * t6;
-    let t40 = t3 * t5 * t6;
-    let t41 = t39 - t40;
-    let t42 = p.o5x * t2 * t4;
-    let t43 = p.o5x * t3 * t5;
-    let t44 = -t3 * t4 * t6 - t2 * t5 * t6;
-    let t45 = p.o5x * t2 * t5;
-    let t46 = p.o5x * t3 * t4;
-    let t47 = t0 * t2 * t4 * t6;
-    let t48 = t0 * t3 * t5 * t6;
-    let t49 = t1 * t2 * t5 * t6;
-    let t50 = t1 * t3 * t4 * t6;
-    let t51 = t47 - t48 - t49 - t50;
-    let t52 = t0 * t2 * t4 * t7;
-    let t53 = t0 * t3 * t5 * t7;
-    let t54 = t1 * t2 * t5 * t7;
-    let t55 = t1 * t3 * t4 * t7;
-    let t56 = t53 - t52 + t54 + t55;
-    let t57 = p.o5x * t0 * t2 * t4;
-    let t58 = p.o5x * t0 * t3 * t5;
-    let t59 = p.o5x * t1 * t2 * t5;
-    let t60 = p.o5x * t1 * t3 * t4;
-    let t61 = t13 + t28 - t29 + t30 + t31 + t57 - t58 - t59 - t60;
-    let t62 = t0 * t2 * t5 * t6;
-    let t63 = t0 * t3 * t4 * t6;
-    let t64 = t1 * t2 * t4 * t6;
-    let t65 = t1 * t3 * t5 * t6;
-    let t66 = t65 - t62 - t63 - t64;
-    let t67 = t0 * t2 * t5 * t7 + t0 * t3 * t4 * t7 + t1 * t2 * t4 * t7
-        - t1 * t3 * t5 * t7;
-    let t68 = p.o5x * t0 * t2 * t5;
-    let t69 = p.o5x * t0 * t3 * t4;
-    let t70 = p.o5x * t1 * t2 * t4;
-    let t71 = p.o5x * t1 * t3 * t5;
-    let t72 = p.o2z - t15 - t34 - t35 + t36 - t37 - t68 - t69 - t70 + t71;
-    let t73 = t2 * t4 * t7 * t8;
-    let t74 = t2 * t5 * t9;
-    let t75 = t3 * t4 * t9;
-    let t76 = t3 * t5 * t7 * t8;
-    let t77 = t74 - t73 + t75 + t76;
-    let t78 = t2 * t4 * t7 * t9;
-    let t79 = t2 * t5 * t8;
-    let t80 = t3 * t4 * t8;
-    let t81 = t3 * t5 * t7 * t9;
-    let t82 = t78 + t79 + t80 - t81;
-    let t83 = p.o6x * t2 * t4 * t6;
-    let t84 = p.o6x * t3 * t5 * t6;
-    let t85 = p.o3x + t16 + t17 + t42 - t43 + t83 - t84;
-    let t86 = t2 * t4 * t9;
-    let t87 = t2 * t5 * t7 * t8;
-    let t88 = t3 * t4 * t7 * t8;
-    let t89 = t3 * t5 * t9;
-    let t90 = t86 + t87 + t88 - t89;
-    let t91 = t2 * t4 * t8 - t2 * t5 * t7 * t9 - t3 * t4 * t7 * t9 - t3 * t5 * t8;
-    let t92 = p.o6x * t2 * t5 * t6;
-    let t93 = p.o6x * t3 * t4 * t6;
-    let t94 = p.o4z * t2 - p.o4x * t3 - t45 - t46 - t92 - t93;
-    let t95 = t0 * t2 * t4 * t7 * t8;
-    let t96 = t0 * t2 * t5 * t9;
-    let t97 = t0 * t3 * t4 * t9;
-    let t98 = t0 * t3 * t5 * t7 * t8;
-    let t99 = t1 * t2 * t4 * t9;
-    let t100 = t1 * t2 * t5 * t7 * t8;
-    let t101 = t1 * t3 * t4 * t7 * t8;
-    let t102 = t1 * t3 * t5 * t9;
-    let t103 = t96 - t95 + t97 + t98 + t99 + t100 + t101 - t102;
-    let t104 = t0 * t2 * t4 * t7 * t9;
-    let t105 = t0 * t2 * t5 * t8;
-    let t106 = t0 * t3 * t4 * t8;
-    let t107 = t0 * t3 * t5 * t7 * t9;
-    let t108 = t1 * t2 * t4 * t8;
-    let t109 = t1 * t2 * t5 * t7 * t9;
-    let t110 = t1 * t3 * t4 * t7 * t9;
-    let t111 = t1 * t3 * t5 * t8;
-    let t112 = t104 + t105 + t106 - t107 + t108 - t109 - t110 - t111;
-    let t113 = p.o6x * t0 * t2 * t4 * t6;
-    let t114 = p.o6x * t0 * t3 * t5 * t6;
-    let t115 = p.o6x * t1 * t2 * t5 * t6;
-    let t116 = p.o6x * t1 * t3 * t4 * t6;
-    let t117 = t13 + t28 - t29 + t30 + t31 + t57 - t58 - t59 - t60 + t113 - t114 - t115
-        - t116;
-    let t118 = t0 * t2 * t4 * t9;
-    let t119 = t0 * t2 * t5 * t7 * t8;
-    let t120 = t0 * t3 * t4 * t7 * t8;
-    let t121 = t0 * t3 * t5 * t9;
-    let t122 = t1 * t2 * t4 * t7 * t8;
-    let t123 = t1 * t2 * t5 * t9;
-    let t124 = t1 * t3 * t4 * t9;
-    let t125 = t1 * t3 * t5 * t7 * t8;
-    let t126 = t118 + t119 + t120 - t121 + t122 - t123 - t124 - t125;
-    let t127 = t0 * t2 * t4 * t8 - t0 * t2 * t5 * t7 * t9 - t0 * t3 * t4 * t7 * t9
-        - t0 * t3 * t5 * t8 - t1 * t2 * t4 * t7 * t9 - t1 * t2 * t5 * t8
-        - t1 * t3 * t4 * t8 + t1 * t3 * t5 * t7 * t9;
-    let t128 = p.o6x * t0 * t2 * t5 * t6;
-    let t129 = p.o6x * t0 * t3 * t4 * t6;
-    let t130 = p.o6x * t1 * t2 * t4 * t6;
-    let t131 = p.o6x * t1 * t3 * t5 * t6;
-    let t132 = p.o2z - t15 - t34 - t35 + t36 - t37 - t68 - t69 - t70 + t71 - t128 - t129
-        - t130 + t131;
-    let t133 = p.c2x * t0 + p.c2z * t1;
-    let t134 = p.i2xz * t0;
-    let t135 = t134 - p.i2xx * t1;
-    let t136 = p.i2xz * t1;
-    let t137 = p.i2zz * t0 - t136;
-    let t138 = p.c3y * t1 * t3 - p.c3y * t0 * t2;
-    let t139 = t13 + p.c3x * t0 * t2 - p.c3x * t1 * t3 + p.c3z * t0 * t3
-        + p.c3z * t1 * t2;
-    let t140 = p.c3y * t0 * t3;
-    let t141 = p.c3y * t1 * t2;
-    let t142 = -t140 - t141;
-    let t143 = p.c3z + p.o3x * t3;
-    let t144 = -p.c3x - p.o3x * t2;
-    let t145 = p.i3xx * t14 + p.i3xz * t12;
-    let t146 = p.i3xy * t14;
-    let t147 = p.i3yz * t12;
-    let t148 = p.i3xz * t14;
-    let t149 = t148 + p.i3zz * t12;
-    let t150 = t22 * t32;
-    let t151 = t33 * t38;
-    let t152 = p.c4x + t150 + t151;
-    let t153 = p.c4z + t27 * t32 + t22 * t38;
-    let t154 = p.c4y * t0 * t3 * t5 - p.c4y * t0 * t2 * t4 + p.c4y * t1 * t2 * t5
-        + p.c4y * t1 * t3 * t4;
-    let t155 = t22 * t152 - t33 * t153;
-    let t156 = p.c4y * t0 * t2 * t5;
-    let t157 = p.c4y * t0 * t3 * t4;
-    let t158 = p.c4y * t1 * t2 * t4;
-    let t159 = p.c4y * t1 * t3 * t5;
-    let t160 = t159 - t156 - t157 - t158;
-    let t161 = p.o3x * t2 * t4;
-    let t162 = p.o3x * t3 * t5;
-    let t163 = p.o4x * t4;
-    let t164 = p.o4z * t5;
-    let t165 = t161 - t162 + t163 - t164;
-    let t166 = p.o3x * t2 * t5;
-    let t167 = p.o3x * t3 * t4;
-    let t168 = p.o4x * t5;
-    let t169 = p.o4z * t4;
-    let t170 = t166 + t167 + t168 + t169;
-    let t171 = p.c4z + t166 + t167 + t168 + t169;
-    let t172 = t162 - p.c4x - t161 - t163 + t164;
-    let t173 = t163 - t164;
-    let t174 = t168 + t169;
-    let t175 = p.c4z + t168 + t169;
-    let t176 = t164 - p.c4x - t163;
-    let t177 = p.i4xx * t33 + p.i4xz * t22;
-    let t178 = p.i4xy * t33;
-    let t179 = p.i4yz * t22;
-    let t180 = p.i4xz * t33;
-    let t181 = t180 + p.i4zz * t22;
-    let t182 = t56 * t61 + t67 * t72;
-    let t183 = p.c5x + t51 * t61 + t66 * t72;
-    let t184 = p.c5z + t27 * t61 + t22 * t72;
-    let t185 = t67 * t184;
-    let t186 = t22 * t182;
-    let t187 = t185 - t186;
-    let t188 = t22 * t183 - t66 * t184;
-    let t189 = t66 * t182 - t67 * t183;
-    let t190 = p.o3x * t2 * t4 * t6;
-    let t191 = p.o3x * t3 * t5 * t6;
-    let t192 = p.o4x * t4 * t6;
-    let t193 = p.o4z * t5 * t6;
-    let t194 = p.o3x * t2 * t4 * t7;
-    let t195 = p.o3x * t3 * t5 * t7;
-    let t196 = p.o4x * t4 * t7;
-    let t197 = p.o4z * t5 * t7;
-    let t198 = p.o3x * t2 * t5 * t6;
-    let t199 = p.o3x * t3 * t4 * t6;
-    let t200 = p.o4x * t5 * t6;
-    let t201 = p.o4z * t4 * t6;
-    let t202 = p.c5z * t6;
-    let t203 = t198 + t199 + t200 + t201 + t202;
-    let t204 = p.o4x * t5 * t7;
-    let t205 = p.o4z * t4 * t7;
-    let t206 = p.c5z * t7;
-    let t207 = -p.o3x * t2 * t5 * t7 - p.o3x * t3 * t4 * t7 - t204 - t205 - t206;
-    let t208 = p.c5x * t6;
-    let t209 = t162 - p.o5x - t161 - t163 + t164 - t208;
-    let t210 = t200 + t201 + t202;
-    let t211 = -t204 - t205 - t206;
-    let t212 = t164 - p.o5x - t163 - t208;
-    let t213 = -p.o5x - t208;
-    let t214 = p.i5xy * t67;
-    let t215 = p.i5xx * t66 + t214 + p.i5xz * t22;
-    let t216 = p.i5xy * t66 + p.i5yy * t67 + p.i5yz * t22;
-    let t217 = p.i5xz * t66;
-    let t218 = p.i5yz * t67;
-    let t219 = p.i5zz * t22;
-    let t220 = t217 + t218 + t219;
-    let t221 = p.i5xy * t6;
-    let t222 = p.i5xx * t7 + t221;
-    let t223 = p.i5xy * t7;
-    let t224 = t223 + p.i5yy * t6;
-    let t225 = p.i5xz * t7;
-    let t226 = p.i5yz * t6;
-    let t227 = t225 + t226;
-    let t228 = t66 * t222;
-    let t229 = t67 * t224;
-    let t230 = t22 * t227;
-    let t231 = t7 * t222;
-    let t232 = t6 * t224;
-    let t233 = p.o6x * t7 * t7;
-    let t234 = p.o6x * t6 * t7 * t8;
-    let t235 = t112 * t117;
-    let t236 = p.o6x * t6 * t7 * t9;
-    let t237 = t127 * t132;
-    let t238 = t235 - t236 + t237;
-    let t239 = p.c6x + t51 * t117 + t233 + t66 * t132;
-    let t240 = p.c6y + t103 * t117 + t234 + t126 * t132;
-    let t241 = p.c6z + t235 - t236 + t237;
-    let t242 = t126 * t241 - t127 * t240;
-    let t243 = t127 * t239;
-    let t244 = t243 - t66 * t241;
-    let t245 = t66 * t240 - t126 * t239;
-    let t246 = t82 * t85;
-    let t247 = t91 * t94;
-    let t248 = t246 - t236 + t247;
-    let t249 = p.c6x + t233 + t41 * t85 + t44 * t94;
-    let t250 = p.c6y + t234 + t77 * t85 + t90 * t94;
-    let t251 = p.c6z - t236 + t246 + t247;
-    let t252 = t6 * t8 * t251 + t6 * t9 * t250;
-    let t253 = t6 * t9 * t249;
-    let t254 = -t253 - t7 * t251;
-    let t255 = t6 * t8 * t249;
-    let t256 = t7 * t250 - t255;
-    let t257 = p.c6y * t6 * t9;
-    let t258 = p.c6z * t6 * t8;
-    let t259 = t200 + t201 + t257 + t258;
-    let t260 = p.o4x * t4 * t9;
-    let t261 = p.o4x * t5 * t7 * t8;
-    let t262 = p.o4z * t4 * t7 * t8;
-    let t263 = p.o4z * t5 * t9;
-    let t264 = p.o5x * t9;
-    let t265 = p.o6x * t6 * t9;
-    let t266 = p.c6x * t6 * t9;
-    let t267 = p.c6z * t7;
-    let t268 = t263 - t260 - t261 - t262 - t264 - t265 - t266 - t267;
-    let t269 = p.o4x * t4 * t8;
-    let t270 = p.o4x * t5 * t7 * t9;
-    let t271 = p.o4z * t4 * t7 * t9;
-    let t272 = p.o4z * t5 * t8;
-    let t273 = p.o5x * t8;
-    let t274 = p.o6x * t6 * t8;
-    let t275 = p.c6x * t6 * t8;
-    let t276 = p.c6y * t7;
-    let t277 = t270 - t269 + t271 + t272 - t273 - t274 - t275 + t276;
-    let t278 = t257 + t258;
-    let t279 = -t264 - t265 - t266 - t267;
-    let t280 = t276 - t273 - t274 - t275;
-    let t281 = p.o6x + p.c6x;
-    let t282 = p.c6z * t9;
-    let t283 = p.c6y * t8;
-    let t284 = t282 - t283;
-    let t285 = p.o6x * t8;
-    let t286 = p.c6x * t8;
-    let t287 = t285 + t286;
-    let t288 = -p.o6x * t9 - p.c6x * t9;
-    let t289 = p.i6xx * t66;
-    let t290 = p.i6xy * t126;
-    let t291 = p.i6xz * t127;
-    let t292 = t289 + t290 + t291;
-    let t293 = p.i6yz * t127;
-    let t294 = p.i6xy * t66 + p.i6yy * t126 + t293;
-    let t295 = p.i6xz * t66 + p.i6yz * t126 + p.i6zz * t127;
-    let t296 = p.i6xx * t7;
-    let t297 = p.i6xy * t6 * t8;
-    let t298 = p.i6xz * t6 * t9;
-    let t299 = t296 + t297 - t298;
-    let t300 = p.i6yz * t6 * t9;
-    let t301 = p.i6xy * t7 + p.i6yy * t6 * t8 - t300;
-    let t302 = p.i6yz * t6 * t8;
-    let t303 = p.i6xz * t7 + t302 - p.i6zz * t6 * t9;
-    let t304 = p.i6xy * t9;
-    let t305 = p.i6xz * t8;
-    let t306 = t304 + t305;
-    let t307 = p.i6yz * t8;
-    let t308 = p.i6yy * t9 + t307;
-    let t309 = p.i6yz * t9;
-    let t310 = t309 + p.i6zz * t8;
-    let t311 = t66 * t299;
-    let t312 = t126 * t301;
-    let t313 = t127 * t303;
-    let t314 = t7 * t299;
-    let t315 = t6 * t8 * t301;
-    let t316 = t6 * t9 * t303;
-    let t317 = t7 * t306;
-    let t318 = t6 * t8 * t308;
-    let t319 = t6 * t9 * t310;
-    let t320 = p.c6z * p.c6z;
-    let t321 = p.c6y * p.c6y;
-    let t322 = p.c6y * t9;
-    let t323 = p.c6z * t8;
-    let t324 = -t322 - t323;
-    let t325 = t283 - t282;
-    let t326 = -p.o6x - p.c6x;
-    let t327 = t322 + t323;
-    let t328 = p.i6xy * t8;
-    let t329 = p.i6xz * t9;
-    let t330 = p.m4 * p.c4x;
-    let t331 = p.m4 * p.c4z;
-    let t332 = p.m5 * p.c5z;
-    let t333 = p.m6 * t324 - t331 - t332;
-    let t334 = -p.m4 - p.m5 - p.m6;
-    let t335 = p.m3 * p.c3x;
-    let t336 = p.i6yy - p.i6zz + p.m6 * (t320 - t321);
-    let t337 = p.i6yz - p.m6 * p.c6y * p.c6z;
-    let t338 = t328 - t329;
-    let t339 = t7 * t338;
-    let t340 = p.i6xx * t6;
-    let t341 = t9 * t336 + 2.0 * t8 * t337;
-    let t342 = p.m5 * p.c5x;
-    let t343 = p.m2 * t133 * (p.c2z * t0 - p.c2x * t1);
-    let t344 = t0 * t135;
-    let t345 = t1 * (-t136 - p.i2xx * t0);
-    let t346 = t1 * t137;
-    let t347 = t0 * (-t134 - p.i2zz * t1);
-    let t348 = t140 + t141;
-    let t349 = t138 * t348;
-    let t350 = p.c3x * t1 * t2;
-    let t351 = p.c3x * t0 * t3;
-    let t352 = p.c3z * t1 * t3;
-    let t353 = p.c3z * t0 * t2;
-    let t354 = t138 * t142;
-    let t355 = p.m3
-        * (2.0 * t349 + 2.0 * t139 * (t353 - t15 - t350 - t351 - t352) + 2.0 * t354);
-    let t356 = t11 - t10;
-    let t357 = t145 * t356;
-    let t358 = t14 * (t148 + p.i3xx * t356);
-    let t359 = t14 * t149;
-    let t360 = t12 * (p.i3xz * t356 + p.i3zz * t14);
-    let t361 = t156 + t157 + t158 - t159;
-    let t362 = t154 * t361;
-    let t363 = t33 * t152;
-    let t364 = t32 * t33;
-    let t365 = t36 - t15 - t34 - t35 - t37;
-    let t366 = t19 - t18 + t20 + t21;
-    let t367 = t38 * t366;
-    let t368 = t29 - t13 - t28 - t30 - t31;
-    let t369 = t153 * t366;
-    let t370 = t154 * t160;
-    let t371 = p.m4
-        * (2.0 * t362
-            + 2.0 * t155
-                * (t363 + t22 * (t364 + t22 * t365 + t367 + t33 * t368) - t369
-                    - t33 * (t150 + t151 + t27 * t365 + t22 * t368)) + 2.0 * t370);
-    let t372 = t177 * t366;
-    let t373 = t33 * (t180 + p.i4xx * t366);
-    let t374 = t33 * t181;
-    let t375 = t22 * (p.i4xz * t366 + p.i4zz * t33);
-    let t376 = t52 - t53 - t54 - t55;
-    let t377 = t184 * t376;
-    let t378 = t22 * t61;
-    let t379 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
-    let t380 = t33 * t72;
-    let t381 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
-    let t382 = t378 + t27 * t379 + t380 + t22 * t381;
-    let t383 = t33 * t182;
-    let t384 = t61 * t67;
-    let t385 = t72 * t376;
-    let t386 = t384 + t56 * t379 + t385 + t67 * t381;
-    let t387 = t377 + t67 * t382 - t383 - t22 * t386;
-    let t388 = t33 * t183;
-    let t389 = t61 * t66;
-    let t390 = t48 - t47 + t49 + t50;
-    let t391 = t72 * t390;
-    let t392 = t389 + t51 * t379 + t391 + t66 * t381;
-    let t393 = t184 * t390;
-    let t394 = t388 + t22 * t392 - t393 - t66 * t382;
-    let t395 = t182 * t390;
-    let t396 = t183 * t376;
-    let t397 = t395 + t66 * t386 - t396 - t67 * t392;
-    let t398 = p.m5 * (2.0 * t187 * t387 + 2.0 * t188 * t394 + 2.0 * t189 * t397);
-    let t399 = t215 * t390;
-    let t400 = t66 * (p.i5xx * t390 + p.i5xy * t376 + p.i5xz * t33);
-    let t401 = t216 * t376;
-    let t402 = t67 * (p.i5xy * t390 + p.i5yy * t376 + p.i5yz * t33);
-    let t403 = t33 * t220;
-    let t404 = p.i5xz * t390;
-    let t405 = p.i5yz * t376;
-    let t406 = p.i5zz * t33;
-    let t407 = t22 * (t404 + t405 + t406);
-    let t408 = t95 - t96 - t97 - t98 - t99 - t100 - t101 + t102;
-    let t409 = t241 * t408;
-    let t410 = t117 * t127;
-    let t411 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130
-        + t131;
-    let t412 = t107 - t104 - t105 - t106 - t108 + t109 + t110 + t111;
-    let t413 = t132 * t412;
-    let t414 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115
-        + t116;
-    let t415 = t410 + t112 * t411 + t413 + t127 * t414;
-    let t416 = t240 * t412;
-    let t417 = t117 * t126;
-    let t418 = t132 * t408;
-    let t419 = t417 + t103 * t411 + t418 + t126 * t414;
-    let t420 = t409 + t126 * t415 - t416 - t127 * t419;
-    let t421 = t239 * t412;
-    let t422 = t66 * t117;
-    let t423 = t132 * t390;
-    let t424 = t422 + t51 * t411 + t423 + t66 * t414;
-    let t425 = t241 * t390;
-    let t426 = t421 + t127 * t424 - t425 - t66 * t415;
-    let t427 = t240 * t390;
-    let t428 = t239 * t408;
-    let t429 = t427 + t66 * t419 - t428 - t126 * t424;
-    let t430 = p.m6 * (2.0 * t242 * t420 + 2.0 * t244 * t426 + 2.0 * t245 * t429);
-    let t431 = t292 * t390;
-    let t432 = p.i6xx * t390;
-    let t433 = p.i6xy * t408;
-    let t434 = p.i6xz * t412;
-    let t435 = t66 * (t432 + t433 + t434);
-    let t436 = t294 * t408;
-    let t437 = t126 * (p.i6xy * t390 + p.i6yy * t408 + p.i6yz * t412);
-    let t438 = t295 * t412;
-    let t439 = t127 * (p.i6xz * t390 + p.i6yz * t408 + p.i6zz * t412);
-    let t440 = p.m3
-        * (2.0 * t349 + 2.0 * t354 + 2.0 * t139 * (t353 - t350 - t351 - t352));
-    let t441 = t36 - t34 - t35 - t37;
-    let t442 = t29 - t28 - t30 - t31;
-    let t443 = p.m4
-        * (2.0 * t362 + 2.0 * t370
-            + 2.0 * t155
-                * (t363 - t369 + t22 * (t364 + t367 + t22 * t441 + t33 * t442)
-                    - t33 * (t150 + t151 + t27 * t441 + t22 * t442)));
-    let t444 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
-    let t445 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
-    let t446 = t378 + t380 + t27 * t444 + t22 * t445;
-    let t447 = t384 + t385 + t56 * t444 + t67 * t445;
-    let t448 = t377 - t383 + t67 * t446 - t22 * t447;
-    let t449 = t389 + t391 + t51 * t444 + t66 * t445;
-    let t450 = t388 - t393 + t22 * t449 - t66 * t446;
-    let t451 = t395 - t396 + t66 * t447 - t67 * t449;
-    let t452 = p.m5 * (2.0 * t187 * t448 + 2.0 * t188 * t450 + 2.0 * t189 * t451);
-    let t453 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130 + t131;
-    let t454 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115 + t116;
-    let t455 = t410 + t413 + t112 * t453 + t127 * t454;
-    let t456 = t417 + t418 + t103 * t453 + t126 * t454;
-    let t457 = t409 - t416 + t126 * t455 - t127 * t456;
-    let t458 = t422 + t423 + t51 * t453 + t66 * t454;
-    let t459 = t421 - t425 + t127 * t458 - t66 * t455;
-    let t460 = t427 - t428 + t66 * t456 - t126 * t458;
-    let t461 = p.m6 * (2.0 * t242 * t457 + 2.0 * t244 * t459 + 2.0 * t245 * t460);
-    let t462 = p.m4
-        * (2.0 * t362 + 2.0 * t370
-            + 2.0 * t155 * (t363 - t369 + t22 * (t364 + t367) - t33 * (t150 + t151)));
-    let t463 = t71 - t68 - t69 - t70;
-    let t464 = t58 - t57 + t59 + t60;
-    let t465 = t378 + t380 + t27 * t463 + t22 * t464;
-    let t466 = t384 + t385 + t56 * t463 + t67 * t464;
-    let t467 = t377 - t383 + t67 * t465 - t22 * t466;
-    let t468 = t389 + t391 + t51 * t463 + t66 * t464;
-    let t469 = t388 - t393 + t22 * t468 - t66 * t465;
-    let t470 = t395 - t396 + t66 * t466 - t67 * t468;
-    let t471 = p.m5 * (2.0 * t187 * t467 + 2.0 * t188 * t469 + 2.0 * t189 * t470);
-    let t472 = t71 - t68 - t69 - t70 - t128 - t129 - t130 + t131;
-    let t473 = t58 - t57 + t59 + t60 - t113 + t114 + t115 + t116;
-    let t474 = t410 + t413 + t112 * t472 + t127 * t473;
-    let t475 = t417 + t418 + t103 * t472 + t126 * t473;
-    let t476 = t409 - t416 + t126 * t474 - t127 * t475;
-    let t477 = t422 + t423 + t51 * t472 + t66 * t473;
-    let t478 = t421 - t425 + t127 * t477 - t66 * t474;
-    let t479 = t427 - t428 + t66 * t475 - t126 * t477;
-    let t480 = p.m6 * (2.0 * t242 * t476 + 2.0 * t244 * t478 + 2.0 * t245 * t479);
-    let t481 = t62 + t63 + t64 - t65;
-    let t482 = t61 * t390 + t72 * t481;
-    let t483 = t184 * t481 - t22 * t482;
-    let t484 = t186 - t185;
-    let t485 = t66 * t482 - t183 * t481;
-    let t486 = p.m5 * (2.0 * t187 * t483 + 2.0 * t188 * t484 + 2.0 * t189 * t485);
-    let t487 = t67 * t215;
-    let t488 = t66 * (p.i5xx * t67 + p.i5xy * t481);
-    let t489 = t216 * t481;
-    let t490 = t67 * (t214 + p.i5yy * t481);
-    let t491 = p.i5xz * t67;
-    let t492 = p.i5yz * t481;
-    let t493 = t22 * (t491 + t492);
-    let t494 = t0 * t2 * t5 * t6 * t8 + t0 * t3 * t4 * t6 * t8 + t1 * t2 * t4 * t6 * t8
-        - t1 * t3 * t5 * t6 * t8;
-    let t495 = p.o6x * t0 * t3 * t5 * t7 - p.o6x * t0 * t2 * t4 * t7
-        + p.o6x * t1 * t2 * t5 * t7 + p.o6x * t1 * t3 * t4 * t7;
-    let t496 = p.o6x * t7 * t7 * t9;
-    let t497 = p.o6x * t6 * t6 * t9;
-    let t498 = t1 * t3 * t5 * t6 * t9 - t0 * t2 * t5 * t6 * t9 - t0 * t3 * t4 * t6 * t9
-        - t1 * t2 * t4 * t6 * t9;
-    let t499 = p.o6x * t0 * t2 * t5 * t7 + p.o6x * t0 * t3 * t4 * t7
-        + p.o6x * t1 * t2 * t4 * t7 - p.o6x * t1 * t3 * t5 * t7;
-    let t500 = t117
-        * (t0 * t2 * t4 * t6 * t9 - t0 * t3 * t5 * t6 * t9 - t1 * t2 * t5 * t6 * t9
-            - t1 * t3 * t4 * t6 * t9) + t112 * t495 + t496 - t497 + t132 * t498
-        + t127 * t499;
-    let t501 = p.o6x * t7 * t7 * t8;
-    let t502 = p.o6x * t6 * t6 * t8;
-    let t503 = t117
-        * (t0 * t3 * t5 * t6 * t8 - t0 * t2 * t4 * t6 * t8 + t1 * t2 * t5 * t6 * t8
-            + t1 * t3 * t4 * t6 * t8) + t103 * t495 - t501 + t502 + t132 * t494
-        + t126 * t499;
-    let t504 = t241 * t494 + t126 * t500 - t240 * t498 - t127 * t503;
-    let t505 = p.o6x * t6 * t7;
-    let t506 = t56 * t117 + t51 * t495 + 2.0 * t505 + t67 * t132 + t66 * t499;
-    let t507 = t239 * t498 + t127 * t506 - t67 * t241 - t66 * t500;
-    let t508 = t67 * t240 + t66 * t503 - t239 * t494 - t126 * t506;
-    let t509 = p.m6 * (2.0 * t242 * t504 + 2.0 * t244 * t507 + 2.0 * t245 * t508);
-    let t510 = t67 * t292;
-    let t511 = p.i6xx * t67;
-    let t512 = p.i6xy * t494;
-    let t513 = p.i6xz * t498;
-    let t514 = t66 * (t511 + t512 + t513);
-    let t515 = t294 * t494;
-    let t516 = t126 * (p.i6xy * t67 + p.i6yy * t494 + p.i6yz * t498);
-    let t517 = t295 * t498;
-    let t518 = t127 * (p.i6xz * t67 + p.i6yz * t494 + p.i6zz * t498);
-    let t519 = t121 - t118 - t119 - t120 - t122 + t123 + t124 + t125;
-    let t520 = t117 * t408 - t234 + t132 * t519;
-    let t521 = t127 * t241 + t126 * t520 - t240 * t519 - t127 * t238;
-    let t522 = t239 * t519 - t66 * t520;
-    let t523 = t66 * t238 - t243;
-    let t524 = p.m6 * (2.0 * t242 * t521 + 2.0 * t244 * t522 + 2.0 * t245 * t523);
-    let t525 = p.i6xy * t127;
-    let t526 = p.i6xz * t519;
-    let t527 = t66 * (t525 + t526);
-    let t528 = t127 * t294;
-    let t529 = t126 * (p.i6yy * t127 + p.i6yz * t519);
-    let t530 = t295 * t519;
-    let t531 = t127 * (t293 + p.i6zz * t519);
-    let t532 = p.i3xy * t356;
-    let t533 = p.i3yz * t14;
-    let t534 = t143 * t348;
-    let t535 = t138 * t144;
-    let t536 = p.i4xy * t366;
-    let t537 = p.i4yz * t33;
-    let t538 = t171 * t361;
-    let t539 = t154 * t172;
-    let t540 = t222 * t390;
-    let t541 = t224 * t376;
-    let t542 = t33 * t227;
-    let t543 = t299 * t390;
-    let t544 = t301 * t408;
-    let t545 = t303 * t412;
-    let t546 = p.m3 * (t534 + t535 + p.o3x * t2 * t138 + p.o3x * t3 * t142);
-    let t547 = t161 - t162;
-    let t548 = t166 + t167;
-    let t549 = p.m4 * (t538 + t539 + t154 * t547 + t160 * t548);
-    let t550 = t190 - t191;
-    let t551 = t195 - t194;
-    let t552 = p.m5
-        * (t203 * t448 + t187 * t550 + t207 * t450 + t188 * t551 + t209 * t451
-            + t189 * t548);
-    let t553 = t85 * t91;
-    let t554 = t94 * (t81 - t78 - t79 - t80);
-    let t555 = t43 - t16 - t17 - t42 - t83 + t84;
-    let t556 = t553 + t82 * t94 + t554 + t91 * t555;
-    let t557 = t85 * t90;
-    let t558 = t73 - t74 - t75 - t76;
-    let t559 = t94 * t558;
-    let t560 = t557 + t77 * t94 + t559 + t90 * t555;
-    let t561 = t6 * t8 * t556 + t6 * t9 * t560;
-    let t562 = t44 * t85;
-    let t563 = t94 * (t40 - t39);
-    let t564 = t562 + t41 * t94 + t563 + t44 * t555;
-    let t565 = -t6 * t9 * t564 - t7 * t556;
-    let t566 = t7 * t560 - t6 * t8 * t564;
-    let t567 = p.m6
-        * (t252 * t457 + t242 * t561 + t254 * t459 + t244 * t565 + t256 * t460
-            + t245 * t566);
-    let t568 = p.m4 * (t538 + t539 + t154 * t165 + t160 * t170);
-    let t569 = t190 - t191 + t192 - t193;
-    let t570 = t195 - t194 - t196 + t197;
-    let t571 = p.m5
-        * (t203 * t467 + t187 * t569 + t207 * t469 + t188 * t570 + t209 * t470
-            + t170 * t189);
-    let t572 = -t45 - t46 - t92 - t93;
-    let t573 = t43 - t42 - t83 + t84;
-    let t574 = t553 + t554 + t82 * t572 + t91 * t573;
-    let t575 = t557 + t559 + t77 * t572 + t90 * t573;
-    let t576 = t6 * t8 * t574 + t6 * t9 * t575;
-    let t577 = t562 + t563 + t41 * t572 + t44 * t573;
-    let t578 = -t6 * t9 * t577 - t7 * t574;
-    let t579 = t7 * t575 - t6 * t8 * t577;
-    let t580 = p.m6
-        * (t252 * t476 + t242 * t576 + t254 * t478 + t244 * t578 + t256 * t479
-            + t245 * t579);
-    let t581 = -t198 - t199 - t200 - t201 - t202;
-    let t582 = p.c5x * t7 * t189;
-    let t583 = p.m5
-        * (t203 * t483 + t187 * t207 + t207 * t484 + t188 * t581 + t209 * t485 + t582);
-    let t584 = t67 * t222;
-    let t585 = p.i5xx * t6 - t223;
-    let t586 = t66 * t585;
-    let t587 = t224 * t481;
-    let t588 = t221 - p.i5yy * t7;
-    let t589 = t67 * t588;
-    let t590 = p.i5xz * t6;
-    let t591 = p.i5yz * t7;
-    let t592 = t22 * (t590 - t591);
-    let t593 = p.o6x * t3 * t5 * t7 - p.o6x * t2 * t4 * t7;
-    let t594 = p.o6x * t2 * t5 * t7 + p.o6x * t3 * t4 * t7;
-    let t595 = t496 - t497 + t85 * (t2 * t4 * t6 * t9 - t3 * t5 * t6 * t9) + t82 * t593
-        + t94 * (-t2 * t5 * t6 * t9 - t3 * t4 * t6 * t9) + t91 * t594;
-    let t596 = t502 - t501 + t85 * (t3 * t5 * t6 * t8 - t2 * t4 * t6 * t8) + t77 * t593
-        + t94 * (t2 * t5 * t6 * t8 + t3 * t4 * t6 * t8) + t90 * t594;
-    let t597 = t6 * t8 * t595 - t7 * t8 * t251 - t7 * t9 * t250 + t6 * t9 * t596;
-    let t598 = 2.0 * t505 + (t3 * t5 * t7 - t2 * t4 * t7) * t85 + t41 * t593
-        + (t3 * t4 * t7 + t2 * t5 * t7) * t94 + t44 * t594;
-    let t599 = t7 * t9 * t249 - t6 * t9 * t598 - t6 * t251 - t7 * t595;
-    let t600 = t6 * t250 + t7 * t596 + t7 * t8 * t249 - t6 * t8 * t598;
-    let t601 = p.m6
-        * (t252 * t504 + t242 * t597 + t254 * t507 + t244 * t599 + t256 * t508
-            + t245 * t600);
-    let t602 = t67 * t299;
-    let t603 = p.i6xy * t7 * t8;
-    let t604 = p.i6xz * t7 * t9;
-    let t605 = t340 - t603 + t604;
-    let t606 = t66 * t605;
-    let t607 = t301 * t494;
-    let t608 = p.i6xy * t6 - p.i6yy * t7 * t8 + p.i6yz * t7 * t9;
-    let t609 = t126 * t608;
-    let t610 = t303 * t498;
-    let t611 = p.i6xz * t6 - p.i6yz * t7 * t8 + p.i6zz * t7 * t9;
-    let t612 = t127 * t611;
-    let t613 = t85 * t558 - t234 + t94 * (t89 - t86 - t87 - t88);
-    let t614 = t6 * t8 * t613 - t6 * t9 * t251 + t6 * t8 * t250 + t6 * t9 * t248;
-    let t615 = -t255 - t7 * t613;
-    let t616 = t253 + t7 * t248;
-    let t617 = p.m6
-        * (t252 * t521 + t242 * t614 + t254 * t522 + t244 * t615 + t256 * t523
-            + t245 * t616);
-    let t618 = p.i6xy * t6 * t9;
-    let t619 = p.i6xz * t6 * t8;
-    let t620 = -t618 - t619;
-    let t621 = t66 * t620;
-    let t622 = t127 * t301;
-    let t623 = -t302 - p.i6yy * t6 * t9;
-    let t624 = t126 * t623;
-    let t625 = t303 * t519;
-    let t626 = -t300 - p.i6zz * t6 * t8;
-    let t627 = t127 * t626;
-    let t628 = p.m3 * (p.c3z * t348 - p.c3x * t138);
-    let t629 = t175 * t361;
-    let t630 = t154 * t176;
-    let t631 = p.m4 * (t629 + t630);
-    let t632 = p.m5 * (t210 * t387 + t211 * t394 + t212 * t397);
-    let t633 = p.m6 * (t259 * t420 + t268 * t426 + t277 * t429);
-    let t634 = p.m4 * (t629 + t630 + t154 * t173 + t160 * t174);
-    let t635 = t192 - t193;
-    let t636 = t197 - t196;
-    let t637 = p.m5
-        * (t210 * t467 + t187 * t635 + t211 * t469 + t188 * t636 + t212 * t470
-            + t174 * t189);
-    let t638 = p.o4x * t5 * t9 - p.o4x * t4 * t7 * t8 + p.o4z * t4 * t9
-        + p.o4z * t5 * t7 * t8;
-    let t639 = p.o4x * t4 * t7 * t9 + p.o4x * t5 * t8 + p.o4z * t4 * t8
-        - p.o4z * t5 * t7 * t9;
-    let t640 = p.m6
-        * (t259 * t476 + t242 * t635 + t268 * t478 + t244 * t638 + t277 * t479
-            + t245 * t639);
-    let t641 = -t200 - t201 - t202;
-    let t642 = p.m5
-        * (t582 + t210 * t483 + t187 * t211 + t211 * t484 + t188 * t641 + t212 * t485);
-    let t643 = p.c6y * t7 * t9;
-    let t644 = p.c6z * t7 * t8;
-    let t645 = -t204 - t205 - t643 - t644;
-    let t646 = p.o6x * t7 * t9;
-    let t647 = p.c6x * t7 * t9;
-    let t648 = p.c6z * t6;
-    let t649 = t646 - p.o4x * t5 * t6 * t8 - p.o4z * t4 * t6 * t8 + t647 - t648;
-    let t650 = p.o6x * t7 * t8;
-    let t651 = p.c6x * t7 * t8;
-    let t652 = p.c6y * t6;
-    let t653 = p.o4x * t5 * t6 * t9 + p.o4z * t4 * t6 * t9 + t650 + t651 + t652;
-    let t654 = p.m6
-        * (t259 * t504 + t242 * t645 + t268 * t507 + t244 * t649 + t277 * t508
-            + t245 * t653);
-    let t655 = p.c6y * t6 * t8 - p.c6z * t6 * t9;
-    let t656 = t242 * t655;
-    let t657 = t270 - t269 + t271 + t272 - t273 - t274 - t275;
-    let t658 = t260 + t261 + t262 - t263 + t264 + t265 + t266;
-    let t659 = p.m6
-        * (t259 * t521 + t656 + t268 * t522 + t244 * t657 + t277 * t523 + t245 * t658);
-    let t660 = p.m4 * (p.c4z * t361 - p.c4x * t154);
-    let t661 = p.m5 * (p.c5z * t6 * t387 - p.c5z * t7 * t394 + t213 * t397);
-    let t662 = p.m6 * (t278 * t420 + t279 * t426 + t280 * t429);
-    let t663 = p.m5 * (p.c5z * t6 * t448 - p.c5z * t7 * t450 + t213 * t451);
-    let t664 = p.m6 * (t278 * t457 + t279 * t459 + t280 * t460);
-    let t665 = p.m5
-        * (t582 - p.c5z * t7 * t187 + p.c5z * t6 * t483 - p.c5z * t6 * t188
-            - p.c5z * t7 * t484 + t213 * t485);
-    let t666 = -t643 - t644;
-    let t667 = t646 + t647 - t648;
-    let t668 = t650 + t651 + t652;
-    let t669 = p.m6
-        * (t278 * t504 + t242 * t666 + t279 * t507 + t244 * t667 + t280 * t508
-            + t245 * t668);
-    let t670 = -t273 - t274 - t275;
-    let t671 = t264 + t265 + t266;
-    let t672 = p.m6
-        * (t656 + t278 * t521 + t279 * t522 + t244 * t670 + t280 * t523 + t245 * t671);
-    let t673 = p.m5 * p.c5x * t394;
-    let t674 = p.m6 * (t284 * t420 + t287 * t426 + t288 * t429);
-    let t675 = t306 * t390;
-    let t676 = t308 * t408;
-    let t677 = t310 * t412;
-    let t678 = p.m5 * p.c5x * t450;
-    let t679 = p.m6 * (t284 * t457 + t287 * t459 + t288 * t460);
-    let t680 = p.m5 * p.c5x * t469;
-    let t681 = p.m6 * (t284 * t476 + t287 * t478 + t288 * t479);
-    let t682 = -t285 - t286;
-    let t683 = p.m6
-        * (t284 * t521 + t242 * t327 + t287 * t522 + t244 * t288 + t288 * t523
-            + t245 * t682);
-    let t684 = t66 * t338;
-    let t685 = t127 * t308;
-    let t686 = p.i6yy * t8 - t309;
-    let t687 = t126 * t686;
-    let t688 = t310 * t519;
-    let t689 = t307 - p.i6zz * t9;
-    let t690 = t127 * t689;
-    let t691 = p.m6 * (p.c6y * t429 - p.c6z * t426);
-    let t692 = p.m6 * (p.c6y * t460 - p.c6z * t459);
-    let t693 = p.m6 * (p.c6y * t479 - p.c6z * t478);
-    let t694 = p.m6 * (p.c6y * t508 - p.c6z * t507);
-    let t695 = p.m3 * (2.0 * p.o3x * t2 * t143 + 2.0 * p.o3x * t3 * t144);
-    let t696 = p.m4 * (2.0 * t171 * t547 + 2.0 * t172 * t548);
-    let t697 = p.m5 * (2.0 * t203 * t550 + 2.0 * t207 * t551 + 2.0 * t209 * t548);
-    let t698 = p.m6 * (2.0 * t252 * t561 + 2.0 * t254 * t565 + 2.0 * t256 * t566);
-    let t699 = p.m4 * (2.0 * t165 * t171 + 2.0 * t170 * t172);
-    let t700 = p.m5 * (2.0 * t203 * t569 + 2.0 * t207 * t570 + 2.0 * t170 * t209);
-    let t701 = p.m6 * (2.0 * t252 * t576 + 2.0 * t254 * t578 + 2.0 * t256 * t579);
-    let t702 = p.c5x * t7 * t209;
-    let t703 = p.m5 * (2.0 * t203 * t207 + 2.0 * t207 * t581 + 2.0 * t702);
-    let t704 = t6 * t222;
-    let t705 = t7 * t585;
-    let t706 = t7 * t224;
-    let t707 = t6 * t588;
-    let t708 = p.m6 * (2.0 * t252 * t597 + 2.0 * t254 * t599 + 2.0 * t256 * t600);
-    let t709 = t6 * t299;
-    let t710 = t7 * t605;
-    let t711 = t7 * t8 * t301;
-    let t712 = t6 * t8 * t608;
-    let t713 = t7 * t9 * t303;
-    let t714 = t6 * t9 * t611;
-    let t715 = p.m6 * (2.0 * t252 * t614 + 2.0 * t254 * t615 + 2.0 * t256 * t616);
-    let t716 = t7 * t620;
-    let t717 = t6 * t9 * t301;
-    let t718 = t6 * t8 * t623;
-    let t719 = t6 * t8 * t303;
-    let t720 = t6 * t9 * t626;
-    let t721 = p.m4 * (t165 * t175 + t171 * t173 + t170 * t176 + t172 * t174);
-    let t722 = p.m5
-        * (t210 * t569 + t203 * t635 + t211 * t570 + t207 * t636 + t170 * t212
-            + t174 * t209);
-    let t723 = p.m6
-        * (t259 * t576 + t252 * t635 + t268 * t578 + t254 * t638 + t277 * t579
-            + t256 * t639);
-    let t724 = p.c5x * t7 * t212;
-    let t725 = p.m5
-        * (t702 + t207 * t210 + t203 * t211 + t211 * t581 + t207 * t641 + t724);
-    let t726 = p.m6
-        * (t259 * t597 + t252 * t645 + t268 * t599 + t254 * t649 + t277 * t600
-            + t256 * t653);
-    let t727 = t252 * t655;
-    let t728 = p.m6
-        * (t259 * t614 + t727 + t268 * t615 + t254 * t657 + t277 * t616 + t256 * t658);
-    let t729 = p.m4 * (p.c4z * t547 - p.c4x * t548);
-    let t730 = p.m5 * (p.c5z * t6 * t550 - p.c5z * t7 * t551 + t213 * t548);
-    let t731 = p.m6 * (t278 * t561 + t279 * t565 + t280 * t566);
-    let t732 = p.c5x * t7 * t213;
-    let t733 = p.m5 * (t702 - p.c5z * t7 * t203 - p.c5z * t7 * t581 + t732);
-    let t734 = p.m6
-        * (t278 * t597 + t252 * t666 + t279 * t599 + t254 * t667 + t280 * t600
-            + t256 * t668);
-    let t735 = p.m6
-        * (t727 + t278 * t614 + t279 * t615 + t254 * t670 + t280 * t616 + t256 * t671);
-    let t736 = p.m5 * p.c5x * t551;
-    let t737 = p.m6 * (t284 * t561 + t287 * t565 + t288 * t566);
-    let t738 = p.m5 * p.c5x * t570;
-    let t739 = p.m6 * (t284 * t576 + t287 * t578 + t288 * t579);
-    let t740 = t6 * t306;
-    let t741 = t7 * t8 * t308;
-    let t742 = t7 * t9 * t310;
-    let t743 = p.m6
-        * (t284 * t614 + t252 * t327 + t287 * t615 + t254 * t288 + t288 * t616
-            + t256 * t682);
-    let t744 = t6 * t9 * t308;
-    let t745 = t6 * t8 * t686;
-    let t746 = t6 * t8 * t310;
-    let t747 = t6 * t9 * t689;
-    let t748 = p.m6 * (p.c6y * t566 - p.c6z * t565);
-    let t749 = p.m6 * (p.c6y * t579 - p.c6z * t578);
-    let t750 = p.m6 * (p.c6y * t600 - p.c6z * t599);
-    let t751 = p.m4 * (2.0 * t173 * t175 + 2.0 * t174 * t176);
-    let t752 = p.m5 * (2.0 * t210 * t635 + 2.0 * t211 * t636 + 2.0 * t174 * t212);
-    let t753 = p.m6 * (2.0 * t259 * t635 + 2.0 * t268 * t638 + 2.0 * t277 * t639);
-    let t754 = p.m5 * (2.0 * t724 + 2.0 * t210 * t211 + 2.0 * t211 * t641);
-    let t755 = p.m6 * (2.0 * t259 * t645 + 2.0 * t268 * t649 + 2.0 * t277 * t653);
-    let t756 = t259 * t655;
-    let t757 = p.m6 * (2.0 * t756 + 2.0 * t268 * t657 + 2.0 * t277 * t658);
-    let t758 = p.m5 * (t724 + t732 - p.c5z * t7 * t210 - p.c5z * t7 * t641);
-    let t759 = p.m6
-        * (t278 * t645 + t259 * t666 + t279 * t649 + t268 * t667 + t280 * t653
-            + t277 * t668);
-    let t760 = t278 * t655;
-    let t761 = p.m6
-        * (t756 + t760 + t279 * t657 + t268 * t670 + t280 * t658 + t277 * t671);
-    let t762 = p.m5 * p.c5x * t636;
-    let t763 = p.m6 * (t284 * t635 + t287 * t638 + t288 * t639);
-    let t764 = t284 * t655;
-    let t765 = p.m6
-        * (t764 + t259 * t327 + t287 * t657 + t268 * t288 + t288 * t658 + t277 * t682);
-    let t766 = p.m6 * (p.c6y * t639 - p.c6z * t638);
-    let t767 = p.m6 * (p.c6y * t653 - p.c6z * t649);
-    let t768 = p.m5 * p.c5x * t7 * t213;
-    let t769 = p.m6 * (2.0 * t278 * t666 + 2.0 * t279 * t667 + 2.0 * t280 * t668);
-    let t770 = p.m6 * (2.0 * t760 + 2.0 * t279 * t670 + 2.0 * t280 * t671);
-    let t771 = p.m6
-        * (t764 + t278 * t327 + t287 * t670 + t279 * t288 + t288 * t671 + t280 * t682);
-    let t772 = p.o6x * p.m6 * p.c6y * t7 * t8;
-    let t773 = p.o6x * p.m6 * p.c6z * t7 * t9;
-    let t774 = p.m6 * p.c6x * p.c6y * t7 * t8;
-    let t775 = p.m6 * p.c6x * p.c6z * t7 * t9;
-    let t776 = p.m6 * p.c6y * p.c6y * t6;
-    let t777 = p.m6 * p.c6z * p.c6z * t6;
-    let t778 = t8 * t341;
-    let t779 = t9 * (t8 * t336 - 2.0 * t9 * t337);
-    let t780 = t343 - 0.5 * t344 - 0.5 * t345 - 0.5 * t346 + 0.5 * t347 + 0.5 * t355
-        + 0.5 * t357 + 0.5 * t358 + 0.5 * t359 + 0.5 * t360 + 0.5 * t371 + 0.5 * t372
-        + 0.5 * t373 + 0.5 * t374 + 0.5 * t375 + 0.5 * t398 + 0.5 * t399 + 0.5 * t400
-        + 0.5 * t401 + 0.5 * t402 + 0.5 * t403 + 0.5 * t407 + 0.5 * t430 + 0.5 * t431
-        + 0.5 * t435 + 0.5 * t436 + 0.5 * t437 + 0.5 * t438 + 0.5 * t439;
-    let t781 = 0.5 * t357 + 0.5 * t358 + 0.5 * t359 + 0.5 * t360 + 0.5 * t372
-        + 0.5 * t373 + 0.5 * t374 + 0.5 * t375 + 0.5 * t399 + 0.5 * t400 + 0.5 * t401
-        + 0.5 * t402 + 0.5 * t403 + 0.5 * t407 + 0.5 * t431 + 0.5 * t435 + 0.5 * t436
-        + 0.5 * t437 + 0.5 * t438 + 0.5 * t439 + 0.5 * t440 + 0.5 * t443 + 0.5 * t452
-        + 0.5 * t461;
-    let t782 = 0.5 * t372 + 0.5 * t373 + 0.5 * t374 + 0.5 * t375 + 0.5 * t399
-        + 0.5 * t400 + 0.5 * t401 + 0.5 * t402 + 0.5 * t403 + 0.5 * t407 + 0.5 * t431
-        + 0.5 * t435 + 0.5 * t436 + 0.5 * t437 + 0.5 * t438 + 0.5 * t439 + 0.5 * t462
-        + 0.5 * t471 + 0.5 * t480;
-    let t783 = 0.5 * t486 + 0.5 * t487 + 0.5 * t488 + 0.5 * t489 + 0.5 * t490
-        + 0.5 * t493 + 0.5 * t509 + 0.5 * t510 + 0.5 * t514 + 0.5 * t515 + 0.5 * t516
-        + 0.5 * t517 + 0.5 * t518;
-    let t784 = 0.5 * t524 + 0.5 * t527 + 0.5 * t528 + 0.5 * t529 + 0.5 * t530
-        + 0.5 * t531;
-    let t785 = t532 + t533 + t536 + t537 + t540 + t541 + t542 + t543 + t544 + t545
-        + 0.5 * t546 + 0.5 * t549 + 0.5 * t552 + 0.5 * t567 + 0.5 * t628 + 0.5 * t631
-        + 0.5 * t632 + 0.5 * t633;
-    let t786 = t536 + t537 + t540 + t541 + t542 + t543 + t544 + t545 + 0.5 * t568
-        + 0.5 * t571 + 0.5 * t580 + 0.5 * t660 + 0.5 * t661 + 0.5 * t662;
-    let t787 = 0.5 * t404 + 0.5 * t405 + 0.5 * t406 + 0.5 * t583 + 0.5 * t584
-        + 0.5 * t586 + 0.5 * t587 + 0.5 * t589 + 0.5 * t592 + 0.5 * t601 + 0.5 * t602
-        + 0.5 * t606 + 0.5 * t607 + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t673
-        + 0.5 * t674 + 0.5 * t675 + 0.5 * t676 + 0.5 * t677;
-    let t788 = 0.5 * t432 + 0.5 * t433 + 0.5 * t434 + 0.5 * t617 + 0.5 * t621
-        + 0.5 * t622 + 0.5 * t624 + 0.5 * t625 + 0.5 * t627 + 0.5 * t691;
-    let t789 = t536 + t537 + t540 + t541 + t542 + t543 + t544 + t545 + 0.5 * t634
-        + 0.5 * t637 + 0.5 * t640 + 0.5 * t660 + 0.5 * t663 + 0.5 * t664;
-    let t790 = 0.5 * t404 + 0.5 * t405 + 0.5 * t406 + 0.5 * t584 + 0.5 * t586
-        + 0.5 * t587 + 0.5 * t589 + 0.5 * t592 + 0.5 * t602 + 0.5 * t606 + 0.5 * t607
-        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t642 + 0.5 * t654 + 0.5 * t675
-        + 0.5 * t676 + 0.5 * t677 + 0.5 * t678 + 0.5 * t679;
-    let t791 = 0.5 * t432 + 0.5 * t433 + 0.5 * t434 + 0.5 * t621 + 0.5 * t622
-        + 0.5 * t624 + 0.5 * t625 + 0.5 * t627 + 0.5 * t659 + 0.5 * t692;
-    let t792 = 0.5 * t404 + 0.5 * t405 + 0.5 * t406 + 0.5 * t584 + 0.5 * t586
-        + 0.5 * t587 + 0.5 * t589 + 0.5 * t592 + 0.5 * t602 + 0.5 * t606 + 0.5 * t607
-        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t665 + 0.5 * t669 + 0.5 * t675
-        + 0.5 * t676 + 0.5 * t677 + 0.5 * t680 + 0.5 * t681;
-    let t793 = 0.5 * t432 + 0.5 * t433 + 0.5 * t434 + 0.5 * t621 + 0.5 * t622
-        + 0.5 * t624 + 0.5 * t625 + 0.5 * t627 + 0.5 * t672 + 0.5 * t693;
-    let t794 = 0.5 * t511 + 0.5 * t512 + 0.5 * t513 + 0.5 * t683 + 0.5 * t684
-        + 0.5 * t685 + 0.5 * t687 + 0.5 * t688 + 0.5 * t690 + 0.5 * t694;
-    let t795 = 0.5 * t546 + 0.5 * t549 + 0.5 * t552 + 0.5 * t567 - 0.5 * t628
-        - 0.5 * t631 - 0.5 * t632 - 0.5 * t633;
-    let t796 = 0.5 * t568 + 0.5 * t571 + 0.5 * t580 - 0.5 * t660 - 0.5 * t661
-        - 0.5 * t662;
-    let t797 = 0.5 * t583 - 0.5 * t404 - 0.5 * t405 - 0.5 * t406 + 0.5 * t584
-        + 0.5 * t586 + 0.5 * t587 + 0.5 * t589 + 0.5 * t592 + 0.5 * t601 + 0.5 * t602
-        + 0.5 * t606 + 0.5 * t607 + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 - 0.5 * t673
-        - 0.5 * t674 - 0.5 * t675 - 0.5 * t676 - 0.5 * t677;
-    let t798 = 0.5 * t617 - 0.5 * t432 - 0.5 * t433 - 0.5 * t434 + 0.5 * t621
-        + 0.5 * t622 + 0.5 * t624 + 0.5 * t625 + 0.5 * t627 - 0.5 * t691;
-    let t799 = 0.5 * t695 + 0.5 * t696 + 0.5 * t697 + 0.5 * t698;
-    let t800 = 0.5 * t699 + 0.5 * t700 + 0.5 * t701;
-    let t801 = 0.5 * t703 + 0.5 * t704 + 0.5 * t705 - 0.5 * t706 + 0.5 * t707
-        + 0.5 * t708 + 0.5 * t709 + 0.5 * t710 - 0.5 * t711 + 0.5 * t712 + 0.5 * t713
-        - 0.5 * t714;
-    let t802 = 0.5 * t715 + 0.5 * t716 - 0.5 * t717 + 0.5 * t718 - 0.5 * t719
-        - 0.5 * t720;
-    let t803 = 0.5 * t721 + 0.5 * t722 + 0.5 * t723 + 0.5 * t729 + 0.5 * t730
-        + 0.5 * t731;
-    let t804 = 0.5 * t704 + 0.5 * t705 - 0.5 * t706 + 0.5 * t707 + 0.5 * t709
-        + 0.5 * t710 - 0.5 * t711 + 0.5 * t712 + 0.5 * t713 - 0.5 * t714 + 0.5 * t725
-        + 0.5 * t726 + 0.5 * t736 + 0.5 * t737;
-    let t805 = 0.5 * t716 - 0.5 * t717 + 0.5 * t718 - 0.5 * t719 - 0.5 * t720
-        + 0.5 * t728 + 0.5 * t748;
-    let t806 = 0.5 * t704 + 0.5 * t705 - 0.5 * t706 + 0.5 * t707 + 0.5 * t709
-        + 0.5 * t710 - 0.5 * t711 + 0.5 * t712 + 0.5 * t713 - 0.5 * t714 + 0.5 * t733
-        + 0.5 * t734 + 0.5 * t738 + 0.5 * t739;
-    let t807 = 0.5 * t716 - 0.5 * t717 + 0.5 * t718 - 0.5 * t719 - 0.5 * t720
-        + 0.5 * t735 + 0.5 * t749;
-    let t808 = 0.5 * t339 + 0.5 * t340 - 0.5 * t603 + 0.5 * t604 + 0.5 * t743
-        - 0.5 * t744 + 0.5 * t745 - 0.5 * t746 - 0.5 * t747 + 0.5 * t750;
-    let t809 = 0.5 * t628 - 0.5 * t546 - 0.5 * t549 - 0.5 * t552 - 0.5 * t567
-        + 0.5 * t631 + 0.5 * t632 + 0.5 * t633;
-    let t810 = 0.5 * t634 + 0.5 * t637 + 0.5 * t640 - 0.5 * t660 - 0.5 * t663
-        - 0.5 * t664;
-    let t811 = 0.5 * t584 - 0.5 * t404 - 0.5 * t405 - 0.5 * t406 + 0.5 * t586
-        + 0.5 * t587 + 0.5 * t589 + 0.5 * t592 + 0.5 * t602 + 0.5 * t606 + 0.5 * t607
-        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t642 + 0.5 * t654 - 0.5 * t675
-        - 0.5 * t676 - 0.5 * t677 - 0.5 * t678 - 0.5 * t679;
-    let t812 = 0.5 * t621 - 0.5 * t432 - 0.5 * t433 - 0.5 * t434 + 0.5 * t622
-        + 0.5 * t624 + 0.5 * t625 + 0.5 * t627 + 0.5 * t659 - 0.5 * t692;
-    let t813 = 0.5 * t721 + 0.5 * t722 + 0.5 * t723 - 0.5 * t729 - 0.5 * t730
-        - 0.5 * t731;
-    let t814 = 0.5 * t704 + 0.5 * t705 - 0.5 * t706 + 0.5 * t707 + 0.5 * t709
-        + 0.5 * t710 - 0.5 * t711 + 0.5 * t712 + 0.5 * t713 - 0.5 * t714 + 0.5 * t725
-        + 0.5 * t726 - 0.5 * t736 - 0.5 * t737;
-    let t815 = 0.5 * t716 - 0.5 * t717 + 0.5 * t718 - 0.5 * t719 - 0.5 * t720
-        + 0.5 * t728 - 0.5 * t748;
-    let t816 = 0.5 * t751 + 0.5 * t752 + 0.5 * t753;
-    let t817 = 0.5 * t704 + 0.5 * t705 - 0.5 * t706 + 0.5 * t707 + 0.5 * t709
-        + 0.5 * t710 - 0.5 * t711 + 0.5 * t712 + 0.5 * t713 - 0.5 * t714 + 0.5 * t754
-        + 0.5 * t755;
-    let t818 = 0.5 * t716 - 0.5 * t717 + 0.5 * t718 - 0.5 * t719 - 0.5 * t720
-        + 0.5 * t757;
-    let t819 = 0.5 * t704 + 0.5 * t705 - 0.5 * t706 + 0.5 * t707 + 0.5 * t709
-        + 0.5 * t710 - 0.5 * t711 + 0.5 * t712 + 0.5 * t713 - 0.5 * t714 + 0.5 * t758
-        + 0.5 * t759 + 0.5 * t762 + 0.5 * t763;
-    let t820 = 0.5 * t716 - 0.5 * t717 + 0.5 * t718 - 0.5 * t719 - 0.5 * t720
-        + 0.5 * t761 + 0.5 * t766;
-    let t821 = 0.5 * t339 + 0.5 * t340 - 0.5 * t603 + 0.5 * t604 - 0.5 * t744
-        + 0.5 * t745 - 0.5 * t746 - 0.5 * t747 + 0.5 * t765 + 0.5 * t767;
-    let t822 = 0.5 * t660 - 0.5 * t568 - 0.5 * t571 - 0.5 * t580 + 0.5 * t661
-        + 0.5 * t662;
-    let t823 = 0.5 * t660 - 0.5 * t634 - 0.5 * t637 - 0.5 * t640 + 0.5 * t663
-        + 0.5 * t664;
-    let t824 = 0.5 * t584 - 0.5 * t404 - 0.5 * t405 - 0.5 * t406 + 0.5 * t586
-        + 0.5 * t587 + 0.5 * t589 + 0.5 * t592 + 0.5 * t602 + 0.5 * t606 + 0.5 * t607
-        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t665 + 0.5 * t669 - 0.5 * t675
-        - 0.5 * t676 - 0.5 * t677 - 0.5 * t680 - 0.5 * t681;
-    let t825 = 0.5 * t621 - 0.5 * t432 - 0.5 * t433 - 0.5 * t434 + 0.5 * t622
-        + 0.5 * t624 + 0.5 * t625 + 0.5 * t627 + 0.5 * t672 - 0.5 * t693;
-    let t826 = 0.5 * t729 - 0.5 * t721 - 0.5 * t722 - 0.5 * t723 + 0.5 * t730
-        + 0.5 * t731;
-    let t827 = 0.5 * t704 + 0.5 * t705 - 0.5 * t706 + 0.5 * t707 + 0.5 * t709
-        + 0.5 * t710 - 0.5 * t711 + 0.5 * t712 + 0.5 * t713 - 0.5 * t714 + 0.5 * t733
-        + 0.5 * t734 - 0.5 * t738 - 0.5 * t739;
-    let t828 = 0.5 * t716 - 0.5 * t717 + 0.5 * t718 - 0.5 * t719 - 0.5 * t720
-        + 0.5 * t735 - 0.5 * t749;
-    let t829 = 0.5 * t704 + 0.5 * t705 - 0.5 * t706 + 0.5 * t707 + 0.5 * t709
-        + 0.5 * t710 - 0.5 * t711 + 0.5 * t712 + 0.5 * t713 - 0.5 * t714 + 0.5 * t758
-        + 0.5 * t759 - 0.5 * t762 - 0.5 * t763;
-    let t830 = 0.5 * t716 - 0.5 * t717 + 0.5 * t718 - 0.5 * t719 - 0.5 * t720
-        + 0.5 * t761 - 0.5 * t766;
-    let t831 = 0.5 * t704 + 0.5 * t705 - 0.5 * t706 + 0.5 * t707 + 0.5 * t709
-        + 0.5 * t710 - 0.5 * t711 + 0.5 * t712 + 0.5 * t713 - 0.5 * t714 + t768
-        + 0.5 * t769;
-    let t832 = 0.5 * t716 - 0.5 * t717 + 0.5 * t718 - 0.5 * t719 - 0.5 * t720
-        + 0.5 * t770;
-    let t833 = 0.5 * t339 + 0.5 * t340 - 0.5 * t603 + 0.5 * t604 - 0.5 * t744
-        + 0.5 * t745 - 0.5 * t746 - 0.5 * t747 + 0.5 * t771 + 0.5 * t772 - 0.5 * t773
-        + 0.5 * t774 - 0.5 * t775 + 0.5 * t776 + 0.5 * t777;
-    let t834 = 0.5 * t404 + 0.5 * t405 + 0.5 * t406 - 0.5 * t583 - 0.5 * t584
-        - 0.5 * t586 - 0.5 * t587 - 0.5 * t589 - 0.5 * t592 - 0.5 * t601 - 0.5 * t602
-        - 0.5 * t606 - 0.5 * t607 - 0.5 * t609 - 0.5 * t610 - 0.5 * t612 + 0.5 * t673
-        + 0.5 * t674 + 0.5 * t675 + 0.5 * t676 + 0.5 * t677;
-    let t835 = 0.5 * t404 + 0.5 * t405 + 0.5 * t406 - 0.5 * t584 - 0.5 * t586
-        - 0.5 * t587 - 0.5 * t589 - 0.5 * t592 - 0.5 * t602 - 0.5 * t606 - 0.5 * t607
-        - 0.5 * t609 - 0.5 * t610 - 0.5 * t612 - 0.5 * t642 - 0.5 * t654 + 0.5 * t675
-        + 0.5 * t676 + 0.5 * t677 + 0.5 * t678 + 0.5 * t679;
-    let t836 = 0.5 * t404 + 0.5 * t405 + 0.5 * t406 - 0.5 * t584 - 0.5 * t586
-        - 0.5 * t587 - 0.5 * t589 - 0.5 * t592 - 0.5 * t602 - 0.5 * t606 - 0.5 * t607
-        - 0.5 * t609 - 0.5 * t610 - 0.5 * t612 - 0.5 * t665 - 0.5 * t669 + 0.5 * t675
-        + 0.5 * t676 + 0.5 * t677 + 0.5 * t680 + 0.5 * t681;
-    let t837 = 0.5 * t683 - 0.5 * t511 - 0.5 * t512 - 0.5 * t513 + 0.5 * t684
-        + 0.5 * t685 + 0.5 * t687 + 0.5 * t688 + 0.5 * t690 - 0.5 * t694;
-    let t838 = 0.5 * t706 - 0.5 * t704 - 0.5 * t705 - 0.5 * t707 - 0.5 * t709
-        - 0.5 * t710 + 0.5 * t711 - 0.5 * t712 - 0.5 * t713 + 0.5 * t714 - 0.5 * t725
-        - 0.5 * t726 + 0.5 * t736 + 0.5 * t737;
-    let t839 = 0.5 * t706 - 0.5 * t704 - 0.5 * t705 - 0.5 * t707 - 0.5 * t709
-        - 0.5 * t710 + 0.5 * t711 - 0.5 * t712 - 0.5 * t713 + 0.5 * t714 - 0.5 * t733
-        - 0.5 * t734 + 0.5 * t738 + 0.5 * t739;
-    let t840 = 0.5 * t339 - 0.5 * t340 + 0.5 * t603 - 0.5 * t604 + 0.5 * t743
-        - 0.5 * t744 + 0.5 * t745 - 0.5 * t746 - 0.5 * t747 - 0.5 * t750;
-    let t841 = 0.5 * t706 - 0.5 * t704 - 0.5 * t705 - 0.5 * t707 - 0.5 * t709
-        - 0.5 * t710 + 0.5 * t711 - 0.5 * t712 - 0.5 * t713 + 0.5 * t714 - 0.5 * t758
-        - 0.5 * t759 + 0.5 * t762 + 0.5 * t763;
-    let t842 = 0.5 * t339 - 0.5 * t340 + 0.5 * t603 - 0.5 * t604 - 0.5 * t744
-        + 0.5 * t745 - 0.5 * t746 - 0.5 * t747 + 0.5 * t765 - 0.5 * t767;
-    let t843 = 0.5 * t339 - 0.5 * t340 + 0.5 * t603 - 0.5 * t604 - 0.5 * t744
-        + 0.5 * t745 - 0.5 * t746 - 0.5 * t747 + 0.5 * t771 - 0.5 * t772 + 0.5 * t773
-        - 0.5 * t774 + 0.5 * t775 - 0.5 * t776 - 0.5 * t777;
-    let t844 = 0.5 * t778 + 0.5 * t779;
-    let t845 = 0.5 * t432 + 0.5 * t433 + 0.5 * t434 - 0.5 * t617 - 0.5 * t621
-        - 0.5 * t622 - 0.5 * t624 - 0.5 * t625 - 0.5 * t627 + 0.5 * t691;
-    let t846 = 0.5 * t432 + 0.5 * t433 + 0.5 * t434 - 0.5 * t621 - 0.5 * t622
-        - 0.5 * t624 - 0.5 * t625 - 0.5 * t627 - 0.5 * t659 + 0.5 * t692;
-    let t847 = 0.5 * t432 + 0.5 * t433 + 0.5 * t434 - 0.5 * t621 - 0.5 * t622
-        - 0.5 * t624 - 0.5 * t625 - 0.5 * t627 - 0.5 * t672 + 0.5 * t693;
-    let t848 = 0.5 * t511 + 0.5 * t512 + 0.5 * t513 - 0.5 * t683 - 0.5 * t684
-        - 0.5 * t685 - 0.5 * t687 - 0.5 * t688 - 0.5 * t690 + 0.5 * t694;
-    let t849 = 0.5 * t717 - 0.5 * t716 - 0.5 * t718 + 0.5 * t719 + 0.5 * t720
-        - 0.5 * t728 + 0.5 * t748;
-    let t850 = 0.5 * t717 - 0.5 * t716 - 0.5 * t718 + 0.5 * t719 + 0.5 * t720
-        - 0.5 * t735 + 0.5 * t749;
-    let t851 = 0.5 * t340 - 0.5 * t339 - 0.5 * t603 + 0.5 * t604 - 0.5 * t743
-        + 0.5 * t744 - 0.5 * t745 + 0.5 * t746 + 0.5 * t747 + 0.5 * t750;
-    let t852 = 0.5 * t717 - 0.5 * t716 - 0.5 * t718 + 0.5 * t719 + 0.5 * t720
-        - 0.5 * t761 + 0.5 * t766;
-    let t853 = 0.5 * t340 - 0.5 * t339 - 0.5 * t603 + 0.5 * t604 + 0.5 * t744
-        - 0.5 * t745 + 0.5 * t746 + 0.5 * t747 - 0.5 * t765 + 0.5 * t767;
-    let t854 = 0.5 * t340 - 0.5 * t339 - 0.5 * t603 + 0.5 * t604 + 0.5 * t744
-        - 0.5 * t745 + 0.5 * t746 + 0.5 * t747 - 0.5 * t771 + 0.5 * t772 - 0.5 * t773
-        + 0.5 * t774 - 0.5 * t775 + 0.5 * t776 + 0.5 * t777;
-    let t855 = t7 * t281 + t6 * t325;
-    let t856 = t4
-        * (p.g * t6 * (p.m6 * t326 - t342) + p.g * p.m6 * t7 * t325
-            + p.g * (p.o5x * (-p.m5 - p.m6) - t330));
-    let t857 = p.g * t5 * t333;
-    let t858 = t2 * (t856 + t857 + p.g * (p.o4x * t334 - t335));
-    let t859 = p.g * t6 * (p.m6 * t281 + t342) + p.g * p.m6 * t7 * t284
-        + p.g * (t330 + p.o5x * (p.m5 + p.m6));
-    let t860 = t5 * t859;
-    let t861 = p.g * t4 * t333;
-    let t862 = t860 + t861 + p.g * (p.o4z * t334 - p.m3 * p.c3z);
-    let t863 = t3 * t862;
-    let t864 = t2 * t862;
-    let t865 = t4 * t859;
-    let t866 = p.g * t5 * (t331 + t332 + p.m6 * t327);
-    let t867 = t3 * (t865 + t866 + p.g * (t335 + p.o4x * (p.m4 + p.m5 + p.m6)));
-    let t868 = t860 + t861;
-    let t869 = p.g * p.m6 * t5 * t284 + p.g * p.m6 * t4 * t7 * t324;
-    let t870 = p.i1zz + p.m1 * (p.c1y * p.c1y + p.c1x * p.c1x)
-        + p.m2 * (p.c2y * p.c2y * t0 * t0 + t133 * t133 + p.c2y * p.c2y * t1 * t1)
-        - t1 * t135 + t0 * t137 + p.m3 * (t138 * t138 + t139 * t139 + t142 * t142)
-        + t14 * t145 + t12 * t149 + p.m4 * (t154 * t154 + t155 * t155 + t160 * t160)
-        + t33 * t177 + t22 * t181 + p.m5 * (t187 * t187 + t188 * t188 + t189 * t189)
-        + t66 * t215 + t67 * t216 + t22 * t220
-        + p.m6 * (t242 * t242 + t244 * t244 + t245 * t245) + t66 * t292 + t126 * t294
-        + t127 * t295;
-    let t871 = 1.0 / t870;
-    let t872 = (p.i2yz * t0 - p.i2xy * t1
-        + p.m2 * (p.c2x * p.c2y * t1 - p.c2y * p.c2z * t0) + t146 + t147
-        + p.m3 * (t138 * t143 + t142 * t144) + t178 + t179
-        + p.m4 * (t154 * t171 + t160 * t172)
-        + p.m5 * (t187 * t203 + t188 * t207 + t189 * t209) + t228 + t229 + t230
-        + p.m6 * (t242 * t252 + t244 * t254 + t245 * t256) + t311 + t312 + t313) * t871;
-    let t873 = (t146 + t147 + p.m3 * (p.c3z * t138 - p.c3x * t142) + t178 + t179
-        + p.m4 * (t154 * t175 + t160 * t176) + t228 + t229 + t230
-        + p.m5 * (t187 * t210 + t188 * t211 + t189 * t212) + t311 + t312 + t313
-        + p.m6 * (t242 * t259 + t244 * t268 + t245 * t277)) * t871;
-    let t874 = (t178 + t179 + p.m4 * (p.c4z * t154 - p.c4x * t160) + t228 + t229 + t230
-        + p.m5 * (p.c5z * t6 * t187 - p.c5z * t7 * t188 + t189 * t213) + t311 + t312
-        + t313 + p.m6 * (t242 * t278 + t244 * t279 + t245 * t280)) * t871;
-    let t875 = (t217 + t218 + t219 + p.m5 * p.c5x * t188
-        + p.m6 * (t242 * t284 + t244 * t287 + t245 * t288) + t66 * t306 + t126 * t308
-        + t127 * t310) * t871;
-    let t876 = (t289 + t290 + t291 + p.m6 * (p.c6y * t245 - p.c6z * t244)) * t871;
-    let t877 = p.i2yy + p.i3yy + p.i4yy + p.m2 * (p.c2z * p.c2z + p.c2x * p.c2x)
-        + p.m3 * (t143 * t143 + t144 * t144) + p.m4 * (t171 * t171 + t172 * t172)
-        + p.m5 * (t203 * t203 + t207 * t207 + t209 * t209) + t231 + t232
-        + p.m6 * (t252 * t252 + t254 * t254 + t256 * t256) + t314 + t315 - t316
-        - t870 * t872 * t872;
-    let t878 = 1.0 / t877;
-    let t879 = t878
-        * (p.i3yy + p.i4yy + p.m3 * (p.c3z * t143 - p.c3x * t144)
-            + p.m4 * (t171 * t175 + t172 * t176) + t231 + t232
-            + p.m5 * (t203 * t210 + t207 * t211 + t209 * t212) + t314 + t315 - t316
-            + p.m6 * (t252 * t259 + t254 * t268 + t256 * t277) - t870 * t872 * t873);
-    let t880 = t878
-        * (p.i4yy + p.m4 * (p.c4z * t171 - p.c4x * t172) + t231 + t232
-            + p.m5 * (p.c5z * t6 * t203 - p.c5z * t7 * t207 + t209 * t213) + t314 + t315
-            - t316 + p.m6 * (t252 * t278 + t254 * t279 + t256 * t280)
-            - t870 * t872 * t874);
-    let t881 = t878
-        * (t225 + t226 + p.m5 * p.c5x * t207
-            + p.m6 * (t252 * t284 + t254 * t287 + t256 * t288) + t317 + t318 - t319
-            - t870 * t872 * t875);
-    let t882 = t878
-        * (t296 + t297 - t298 + p.m6 * (p.c6y * t256 - p.c6z * t254)
-            - t870 * t872 * t876);
-    let t883 = p.i3yy + p.i4yy + p.m3 * (p.c3z * p.c3z + p.c3x * p.c3x)
-        + p.m4 * (t175 * t175 + t176 * t176) + t231 + t232
-        + p.m5 * (t210 * t210 + t211 * t211 + t212 * t212) + t314 + t315 - t316
-        + p.m6 * (t259 * t259 + t268 * t268 + t277 * t277) - t870 * t873 * t873
-        - t877 * t879 * t879;
-    let t884 = 1.0 / t883;
-    let t885 = t884
-        * (p.i4yy + p.m4 * (p.c4z * t175 - p.c4x * t176) + t231 + t232
-            + p.m5 * (p.c5z * t6 * t210 - p.c5z * t7 * t211 + t212 * t213) + t314 + t315
-            - t316 + p.m6 * (t259 * t278 + t268 * t279 + t277 * t280)
-            - t870 * t873 * t874 - t877 * t879 * t880);
-    let t886 = t884
-        * (t225 + t226 + p.m5 * p.c5x * t211 + t317 + t318 - t319
-            + p.m6 * (t259 * t284 + t268 * t287 + t277 * t288) - t870 * t873 * t875
-            - t877 * t879 * t881);
-    let t887 = t884
-        * (t296 + t297 - t298 + p.m6 * (p.c6y * t277 - p.c6z * t268) - t870 * t873 * t876
-            - t877 * t879 * t882);
-    let t888 = p.i4yy + p.m4 * (p.c4z * p.c4z + p.c4x * p.c4x) + t231 + t232
-        + p.m5 * (p.c5z * p.c5z * t6 * t6 + p.c5z * p.c5z * t7 * t7 + t213 * t213) + t314
-        + t315 - t316 + p.m6 * (t278 * t278 + t279 * t279 + t280 * t280)
-        - t870 * t874 * t874 - t877 * t880 * t880 - t883 * t885 * t885;
-    let t889 = 1.0 / t888;
-    let t890 = t889
-        * (t225 + t226 - p.m5 * p.c5x * p.c5z * t7 + t317 + t318 - t319
-            + p.m6 * (t278 * t284 + t279 * t287 + t280 * t288) - t870 * t874 * t875
-            - t877 * t880 * t881 - t883 * t885 * t886);
-    let t891 = t889
-        * (t296 + t297 - t298 - p.o5x * p.m6 * p.c6y * t8 + p.o5x * p.m6 * p.c6z * t9
-            - p.o6x * p.m6 * p.c6y * t6 * t8 + p.o6x * p.m6 * p.c6z * t6 * t9
-            - p.m6 * p.c6x * p.c6y * t6 * t8 + p.m6 * p.c6x * p.c6z * t6 * t9
-            + p.m6 * p.c6y * p.c6y * t7 + p.m6 * p.c6z * p.c6z * t7 - t870 * t874 * t876
-            - t877 * t880 * t882 - t883 * t885 * t887);
-    let t892 = p.i5zz + p.i6zz + p.m5 * p.c5x * p.c5x + t9 * t341
-        + p.m6 * (t321 + p.c6x * p.c6x + p.o6x * (p.o6x + 2.0 * p.c6x))
-        - t870 * t875 * t875 - t877 * t881 * t881 - t883 * t886 * t886
-        - t888 * t890 * t890;
-    let t893 = 1.0 / t892;
-    let t894 = t893
-        * (t304 + t305 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
-            - p.m6 * p.c6x * p.c6y * t9 - p.m6 * p.c6x * p.c6z * t8 - t870 * t875 * t876
-            - t877 * t881 * t882 - t883 * t886 * t887 - t888 * t890 * t891);
-    let t895 = u[0]
-        - dq1 * (dq2 * t780 + dq3 * t781 + dq4 * t782 + dq5 * t783 + dq6 * t784)
-        - dq2
-            * (dq1 * t780
-                + dq2
-                    * (p.m2 * (p.c2y * p.c2z * t1 + p.c2x * p.c2y * t0) - p.i2xy * t0
-                        - p.i2yz * t1 + t532 + t533 + p.m3 * (t534 + t535) + t536 + t537
-                        + p.m4 * (t538 + t539)
-                        + p.m5 * (t203 * t387 + t207 * t394 + t209 * t397) + t540 + t541
-                        + t542 + p.m6 * (t252 * t420 + t254 * t426 + t256 * t429) + t543
-                        + t544 + t545) + dq3 * t785 + dq4 * t786 + dq5 * t787
-                + dq6 * t788)
-        - dq3
-            * (dq1 * t781 + dq2 * t785
-                + dq3
-                    * (t532 + t533 + t536 + t537 + t540 + t541 + t542 + t543 + t544
-                        + t545 + t628 + t631
-                        + p.m5 * (t210 * t448 + t211 * t450 + t212 * t451)
-                        + p.m6 * (t259 * t457 + t268 * t459 + t277 * t460)) + dq4 * t789
-                + dq5 * t790 + dq6 * t791)
-        - dq4
-            * (dq1 * t782 + dq2 * t786 + dq3 * t789
-                + dq4
-                    * (t536 + t537 + t540 + t541 + t542 + t543 + t544 + t545 + t660
-                        + p.m5 * (p.c5z * t6 * t467 - p.c5z * t7 * t469 + t213 * t470)
-                        + p.m6 * (t278 * t476 + t279 * t478 + t280 * t479)) + dq5 * t792
-                + dq6 * t793)
-        - dq5
-            * (dq1 * t783 + dq2 * t787 + dq3 * t790 + dq4 * t792
-                + dq5
-                    * (t491 + t492 + p.m5 * p.c5x * t484
-                        + p.m6 * (t284 * t504 + t287 * t507 + t288 * t508) + t67 * t306
-                        + t308 * t494 + t310 * t498) + dq6 * t794)
-        - dq6
-            * (dq1 * t784 + dq2 * t788 + dq3 * t791 + dq4 * t793 + dq5 * t794
-                + dq6 * (t525 + t526 + p.m6 * (p.c6y * t523 - p.c6z * t522)));
-    let t896 = u[1]
-        - t0
-            * (t858 + t863 + p.g * (p.o3x * (-p.m3 - p.m4 - p.m5 - p.m6) - p.m2 * p.c2x))
-        - t1 * (t864 + t867 - p.g * p.m2 * p.c2z)
+    let t0 = q1.sin();
+    let t1 = q2.cos();
+    let t2 = q2.sin();
+    let t3 = q3.cos();
+    let t4 = q3.sin();
+    let t5 = q4.cos();
+    let t6 = q4.sin();
+    let t7 = q5.cos();
+    let t8 = q5.sin();
+    let t9 = q6.cos();
+    let t10 = q6.sin();
+    let t11 = p.o6x + p.c6x;
+    let t12 = p.c6z * t10;
+    let t13 = p.c6y * t9;
+    let t14 = t12 - t13;
+    let t15 = p.c6z * p.c6z;
+    let t16 = p.c6y * p.c6y;
+    let t17 = q1.cos();
+    let t18 = -t0;
+    let t19 = t0;
+    let t20 = t1 * t17;
+    let t21 = t2 * t17;
+    let t22 = t1 * t19;
+    let t23 = t2 * t19;
+    let t24 = -t2;
+    let t25 = t1;
+    let t26 = p.o1z + p.o2z;
+    let t27 = t3 * t20 - t4 * t21;
+    let t28 = t4 * t20 + t3 * t21;
+    let t29 = p.o3x * t20;
+    let t30 = t3 * t22 - t4 * t23;
+    let t31 = t4 * t22 + t3 * t23;
+    let t32 = p.o3x * t22;
+    let t33 = t3 * t24 - t4 * t25;
+    let t34 = t4 * t24 + t3 * t25;
+    let t35 = t26 + p.o3x * t24;
+    let t36 = t5 * t27 - t6 * t28;
+    let t37 = t6 * t27 + t5 * t28;
+    let t38 = t29 + p.o4x * t27 + p.o4z * t28;
+    let t39 = t5 * t30 - t6 * t31;
+    let t40 = t6 * t30 + t5 * t31;
+    let t41 = t32 + p.o4x * t30 + p.o4z * t31;
+    let t42 = t5 * t33 - t6 * t34;
+    let t43 = t6 * t33 + t5 * t34;
+    let t44 = t35 + p.o4x * t33 + p.o4z * t34;
+    let t45 = t7 * t36 + t8 * t18;
+    let t46 = t7 * t18 - t8 * t36;
+    let t47 = t38 + p.o5x * t36;
+    let t48 = t7 * t39 + t8 * t17;
+    let t49 = t7 * t17 - t8 * t39;
+    let t50 = t41 + p.o5x * t39;
+    let t51 = t7 * t42;
+    let t52 = -t8 * t42;
+    let t53 = t44 + p.o5x * t42;
+    let t54 = t9 * t46 + t10 * t37;
+    let t55 = t9 * t37 - t10 * t46;
+    let t56 = t47 + p.o6x * t45;
+    let t57 = t9 * t49 + t10 * t40;
+    let t58 = t9 * t40 - t10 * t49;
+    let t59 = t50 + p.o6x * t48;
+    let t60 = t9 * t52 + t10 * t43;
+    let t61 = t9 * t43 - t10 * t52;
+    let t62 = t53 + p.o6x * t51;
+    let t63 = p.c6y * t10;
+    let t64 = p.c6z * t9;
+    let t65 = -t63 - t64;
+    let t66 = t13 - t12;
+    let t67 = -p.o6x - p.c6x;
+    let t68 = t63 + t64;
+    let t69 = p.m4 * p.c4x;
+    let t70 = p.m4 * p.c4z;
+    let t71 = p.m5 * p.c5z;
+    let t72 = p.m6 * t65 - t70 - t71;
+    let t73 = -p.m4 - p.m5 - p.m6;
+    let t74 = p.m3 * p.c3x;
+    let t75 = p.i6yy - p.i6zz + p.m6 * (t15 - t16);
+    let t76 = p.i6yz - p.m6 * p.c6y * p.c6z;
+    let t77 = p.m5 * p.c5x;
+    let t78 = p.m5 + p.m6;
+    let t79 = t8 * t11 + t7 * t66;
+    let t80 = p.c1x * t17 + p.c1y * t18;
+    let t81 = p.c1x * t19 + p.c1y * t17;
+    let t82 = p.o1z + p.c1z;
+    let t83 = -t17 * t26;
+    let t84 = t18 * t26;
+    let t85 = dq2 * t18;
+    let t86 = dq2 * t17;
+    let t87 = dq2 * t83;
+    let t88 = dq2 * t84;
+    let t89 = -dq1 * t17;
+    let t90 = dq1 * t18;
+    let t91 = t17 * t85 - t18 * t86;
+    let t92 = -dq1 * t84;
+    let t93 = dq1 * t83;
+    let t94 = t84 * t85 - t83 * t86 + t17 * t87 - t18 * t88;
+    let t95 = p.c2x * t20 + p.c2y * t18 + p.c2z * t21;
+    let t96 = p.c2x * t22 + p.c2y * t17 + p.c2z * t23;
+    let t97 = t26 + p.c2x * t24 + p.c2z * t25;
+    let t98 = p.i2xx * t20 + p.i2xy * t18 + p.i2xz * t21;
+    let t99 = p.i2xy * t20 + p.i2yy * t18 + p.i2yz * t21;
+    let t100 = p.i2xz * t20 + p.i2yz * t18 + p.i2zz * t21;
+    let t101 = p.i2xx * t22 + p.i2xy * t17 + p.i2xz * t23;
+    let t102 = p.i2xz * t22 + p.i2yz * t17 + p.i2zz * t23;
+    let t103 = t20 * t98 + t18 * t99 + t21 * t100;
+    let t104 = t22 * t98 + t17 * t99 + t23 * t100;
+    let t105 = t24 * t98 + t25 * t100;
+    let t106 = t22 * t101 + t17 * (p.i2xy * t22 + p.i2yy * t17 + p.i2yz * t23)
+        + t23 * t102;
+    let t107 = t24 * t101 + t25 * t102;
+    let t108 = t24 * (p.i2xx * t24 + p.i2xz * t25) + t25 * (p.i2xz * t24 + p.i2zz * t25);
+    let t109 = p.m2 * t95;
+    let t110 = p.m2 * t96;
+    let t111 = p.m2 * t97;
+    let t112 = p.m2 * (t95 * t95 + t96 * t96 + t97 * t97);
+    let t113 = t103 - t95 * t109 + t112;
+    let t114 = t104 - t96 * t109;
+    let t115 = t105 - t97 * t109;
+    let t116 = t106 + t112 - t96 * t110;
+    let t117 = t107 - t97 * t110;
+    let t118 = t108 + t112 - t97 * t111;
+    let t119 = t87 + t86 * t97 - dq1 * t96;
+    let t120 = t88 + dq1 * t95 - t85 * t97;
+    let t121 = t85 * t96 - t86 * t95;
+    let t122 = t86 * t105;
+    let t123 = dq1 * t104;
+    let t124 = t85 * t107;
+    let t125 = p.m2 * t119;
+    let t126 = p.m2 * t120;
+    let t127 = p.m2 * t121;
+    let t128 = p.m2 * (t95 * t119 + t96 * t120 + t97 * t121);
+    let t129 = -t17 * t35;
+    let t130 = t18 * t35;
+    let t131 = t17 * t29 - t18 * t32;
+    let t132 = t85 + dq3 * t18;
+    let t133 = t86 + dq3 * t17;
+    let t134 = t87 + dq3 * t129;
+    let t135 = t88 + dq3 * t130;
+    let t136 = dq3 * t131;
+    let t137 = t17 * t132 - t18 * t133;
+    let t138 = t131 * t133 - dq1 * t130 - t17 * t136;
+    let t139 = dq1 * t129 - t131 * t132 + t18 * t136;
+    let t140 = t130 * t132 - t129 * t133 + t17 * t134 - t18 * t135;
+    let t141 = t29 + p.c3x * t27 + p.c3y * t18 + p.c3z * t28;
+    let t142 = t32 + p.c3x * t30 + p.c3y * t17 + p.c3z * t31;
+    let t143 = t35 + p.c3x * t33 + p.c3z * t34;
+    let t144 = p.i3xx * t27 + p.i3xy * t18 + p.i3xz * t28;
+    let t145 = p.i3xy * t27 + p.i3yy * t18 + p.i3yz * t28;
+    let t146 = p.i3xz * t27 + p.i3yz * t18 + p.i3zz * t28;
+    let t147 = p.i3xx * t30 + p.i3xy * t17 + p.i3xz * t31;
+    let t148 = p.i3xz * t30 + p.i3yz * t17 + p.i3zz * t31;
+    let t149 = t27 * t144 + t18 * t145 + t28 * t146;
+    let t150 = t30 * t144 + t17 * t145 + t31 * t146;
+    let t151 = t33 * t144 + t34 * t146;
+    let t152 = t30 * t147 + t17 * (p.i3xy * t30 + p.i3yy * t17 + p.i3yz * t31)
+        + t31 * t148;
+    let t153 = t33 * t147 + t34 * t148;
+    let t154 = t33 * (p.i3xx * t33 + p.i3xz * t34) + t34 * (p.i3xz * t33 + p.i3zz * t34);
+    let t155 = p.m3 * t141;
+    let t156 = p.m3 * t142;
+    let t157 = p.m3 * t143;
+    let t158 = p.m3 * (t141 * t141 + t142 * t142 + t143 * t143);
+    let t159 = t149 - t141 * t155 + t158;
+    let t160 = t150 - t142 * t155;
+    let t161 = t151 - t143 * t155;
+    let t162 = t152 + t158 - t142 * t156;
+    let t163 = t153 - t143 * t156;
+    let t164 = t154 + t158 - t143 * t157;
+    let t165 = t134 + t133 * t143 - dq1 * t142;
+    let t166 = t135 + dq1 * t141 - t132 * t143;
+    let t167 = t136 + t132 * t142 - t133 * t141;
+    let t168 = t133 * t151;
+    let t169 = dq1 * t150;
+    let t170 = t132 * t153;
+    let t171 = p.m3 * t165;
+    let t172 = p.m3 * t166;
+    let t173 = p.m3 * t167;
+    let t174 = p.m3 * (t141 * t165 + t142 * t166 + t143 * t167);
+    let t175 = -t17 * t44;
+    let t176 = t18 * t44;
+    let t177 = t17 * t38 - t18 * t41;
+    let t178 = t132 + dq4 * t18;
+    let t179 = t133 + dq4 * t17;
+    let t180 = t134 + dq4 * t175;
+    let t181 = t135 + dq4 * t176;
+    let t182 = t136 + dq4 * t177;
+    let t183 = t17 * t178 - t18 * t179;
+    let t184 = t177 * t179 - dq1 * t176 - t17 * t182;
+    let t185 = dq1 * t175 - t177 * t178 + t18 * t182;
+    let t186 = t176 * t178 - t175 * t179 + t17 * t180 - t18 * t181;
+    let t187 = t38 + p.c4x * t36 + p.c4y * t18 + p.c4z * t37;
+    let t188 = t41 + p.c4x * t39 + p.c4y * t17 + p.c4z * t40;
+    let t189 = t44 + p.c4x * t42 + p.c4z * t43;
+    let t190 = p.i4xx * t36 + p.i4xy * t18 + p.i4xz * t37;
+    let t191 = p.i4xy * t36 + p.i4yy * t18 + p.i4yz * t37;
+    let t192 = p.i4xz * t36 + p.i4yz * t18 + p.i4zz * t37;
+    let t193 = p.i4xx * t39 + p.i4xy * t17 + p.i4xz * t40;
+    let t194 = p.i4xz * t39 + p.i4yz * t17 + p.i4zz * t40;
+    let t195 = t36 * t190 + t18 * t191 + t37 * t192;
+    let t196 = t39 * t190 + t17 * t191 + t40 * t192;
+    let t197 = t42 * t190 + t43 * t192;
+    let t198 = t39 * t193 + t17 * (p.i4xy * t39 + p.i4yy * t17 + p.i4yz * t40)
+        + t40 * t194;
+    let t199 = t42 * t193 + t43 * t194;
+    let t200 = t42 * (p.i4xx * t42 + p.i4xz * t43) + t43 * (p.i4xz * t42 + p.i4zz * t43);
+    let t201 = p.m4 * t187;
+    let t202 = p.m4 * t188;
+    let t203 = p.m4 * t189;
+    let t204 = p.m4 * (t187 * t187 + t188 * t188 + t189 * t189);
+    let t205 = t195 - t187 * t201 + t204;
+    let t206 = t196 - t188 * t201;
+    let t207 = t197 - t189 * t201;
+    let t208 = t198 + t204 - t188 * t202;
+    let t209 = t199 - t189 * t202;
+    let t210 = t200 + t204 - t189 * t203;
+    let t211 = t180 + t179 * t189 - dq1 * t188;
+    let t212 = t181 + dq1 * t187 - t178 * t189;
+    let t213 = t182 + t178 * t188 - t179 * t187;
+    let t214 = t179 * t197;
+    let t215 = dq1 * t196;
+    let t216 = t178 * t199;
+    let t217 = p.m4 * t211;
+    let t218 = p.m4 * t212;
+    let t219 = p.m4 * t213;
+    let t220 = p.m4 * (t187 * t211 + t188 * t212 + t189 * t213);
+    let t221 = t43 * t50 - t40 * t53;
+    let t222 = t37 * t53 - t43 * t47;
+    let t223 = t40 * t47 - t37 * t50;
+    let t224 = t178 + dq5 * t37;
+    let t225 = t179 + dq5 * t40;
+    let t226 = dq1 + dq5 * t43;
+    let t227 = t180 + dq5 * t221;
+    let t228 = t181 + dq5 * t222;
+    let t229 = t182 + dq5 * t223;
+    let t230 = t43 * t225 - t40 * t226;
+    let t231 = t37 * t226 - t43 * t224;
+    let t232 = t40 * t224 - t37 * t225;
+    let t233 = t223 * t225 - t222 * t226 + t43 * t228 - t40 * t229;
+    let t234 = t221 * t226 - t223 * t224 + t37 * t229 - t43 * t227;
+    let t235 = t222 * t224 - t221 * t225 + t40 * t227 - t37 * t228;
+    let t236 = t47 + p.c5x * t45 + p.c5z * t37;
+    let t237 = t50 + p.c5x * t48 + p.c5z * t40;
+    let t238 = t53 + p.c5x * t51 + p.c5z * t43;
+    let t239 = p.i5xx * t45 + p.i5xy * t46 + p.i5xz * t37;
+    let t240 = p.i5xy * t45 + p.i5yy * t46 + p.i5yz * t37;
+    let t241 = p.i5xz * t45 + p.i5yz * t46 + p.i5zz * t37;
+    let t242 = p.i5xx * t48 + p.i5xy * t49 + p.i5xz * t40;
+    let t243 = p.i5xy * t48 + p.i5yy * t49 + p.i5yz * t40;
+    let t244 = p.i5xz * t48 + p.i5yz * t49 + p.i5zz * t40;
+    let t245 = t45 * t239 + t46 * t240 + t37 * t241;
+    let t246 = t48 * t239 + t49 * t240 + t40 * t241;
+    let t247 = t51 * t239 + t52 * t240 + t43 * t241;
+    let t248 = t48 * t242 + t49 * t243 + t40 * t244;
+    let t249 = t51 * t242 + t52 * t243 + t43 * t244;
+    let t250 = t51 * (p.i5xx * t51 + p.i5xy * t52 + p.i5xz * t43)
+        + t52 * (p.i5xy * t51 + p.i5yy * t52 + p.i5yz * t43)
+        + t43 * (p.i5xz * t51 + p.i5yz * t52 + p.i5zz * t43);
+    let t251 = p.m5 * t236;
+    let t252 = p.m5 * t237;
+    let t253 = p.m5 * t238;
+    let t254 = p.m5 * (t236 * t236 + t237 * t237 + t238 * t238);
+    let t255 = t245 - t236 * t251 + t254;
+    let t256 = t246 - t237 * t251;
+    let t257 = t247 - t238 * t251;
+    let t258 = t248 + t254 - t237 * t252;
+    let t259 = t249 - t238 * t252;
+    let t260 = t250 + t254 - t238 * t253;
+    let t261 = t227 + t225 * t238 - t226 * t237;
+    let t262 = t228 + t226 * t236 - t224 * t238;
+    let t263 = t229 + t224 * t237 - t225 * t236;
+    let t264 = t225 * t247;
+    let t265 = t226 * t246;
+    let t266 = t224 * t249;
+    let t267 = p.m5 * t261;
+    let t268 = p.m5 * t262;
+    let t269 = p.m5 * t263;
+    let t270 = p.m5 * (t236 * t261 + t237 * t262 + t238 * t263);
+    let t271 = t51 * t59 - t48 * t62;
+    let t272 = t45 * t62 - t51 * t56;
+    let t273 = t48 * t56 - t45 * t59;
+    let t274 = t224 + dq6 * t45;
+    let t275 = t225 + dq6 * t48;
+    let t276 = t226 + dq6 * t51;
+    let t277 = t227 + dq6 * t271;
+    let t278 = t228 + dq6 * t272;
+    let t279 = t229 + dq6 * t273;
+    let t280 = t51 * t275 - t48 * t276;
+    let t281 = t45 * t276 - t51 * t274;
+    let t282 = t48 * t274 - t45 * t275;
+    let t283 = t273 * t275 - t272 * t276 + t51 * t278 - t48 * t279;
+    let t284 = t271 * t276 - t273 * t274 + t45 * t279 - t51 * t277;
+    let t285 = t272 * t274 - t271 * t275 + t48 * t277 - t45 * t278;
+    let t286 = t56 + p.c6x * t45 + p.c6y * t54 + p.c6z * t55;
+    let t287 = t59 + p.c6x * t48 + p.c6y * t57 + p.c6z * t58;
+    let t288 = t62 + p.c6x * t51 + p.c6y * t60 + p.c6z * t61;
+    let t289 = p.i6xx * t45 + p.i6xy * t54 + p.i6xz * t55;
+    let t290 = p.i6xy * t45 + p.i6yy * t54 + p.i6yz * t55;
+    let t291 = p.i6xz * t45 + p.i6yz * t54 + p.i6zz * t55;
+    let t292 = p.i6xx * t48 + p.i6xy * t57 + p.i6xz * t58;
+    let t293 = p.i6xy * t48 + p.i6yy * t57 + p.i6yz * t58;
+    let t294 = p.i6xz * t48 + p.i6yz * t57 + p.i6zz * t58;
+    let t295 = t45 * t289 + t54 * t290 + t55 * t291;
+    let t296 = t48 * t289 + t57 * t290 + t58 * t291;
+    let t297 = t51 * t289 + t60 * t290 + t61 * t291;
+    let t298 = t48 * t292 + t57 * t293 + t58 * t294;
+    let t299 = t51 * t292 + t60 * t293 + t61 * t294;
+    let t300 = t51 * (p.i6xx * t51 + p.i6xy * t60 + p.i6xz * t61)
+        + t60 * (p.i6xy * t51 + p.i6yy * t60 + p.i6yz * t61)
+        + t61 * (p.i6xz * t51 + p.i6yz * t60 + p.i6zz * t61);
+    let t301 = p.m6 * t286;
+    let t302 = p.m6 * t287;
+    let t303 = p.m6 * t288;
+    let t304 = p.m6 * (t286 * t286 + t287 * t287 + t288 * t288);
+    let t305 = t295 - t286 * t301 + t304;
+    let t306 = t296 - t287 * t301;
+    let t307 = t297 - t288 * t301;
+    let t308 = t298 + t304 - t287 * t302;
+    let t309 = t299 - t288 * t302;
+    let t310 = t300 + t304 - t288 * t303;
+    let t311 = t277 + t275 * t288 - t276 * t287;
+    let t312 = t278 + t276 * t286 - t274 * t288;
+    let t313 = t279 + t274 * t287 - t275 * t286;
+    let t314 = t275 * t297;
+    let t315 = t276 * t296;
+    let t316 = t274 * t299;
+    let t317 = p.m6 * t311;
+    let t318 = p.m6 * t312;
+    let t319 = p.m6 * t313;
+    let t320 = p.m6 * (t286 * t311 + t287 * t312 + t288 * t313);
+    let t321 = 2.0 * t314 - 2.0 * t315 + 2.0 * t320 - 2.0 * t286 * t317;
+    let t322 = t276 * t295 - t274 * t297 + t275 * t299 - t276 * t298 - t287 * t317
+        - t286 * t318;
+    let t323 = t274 * t296 - t275 * t295 + t275 * t300 - t276 * t299 - t288 * t317
+        - t286 * t319;
+    let t324 = 2.0 * t315 - 2.0 * t316 + 2.0 * t320 - 2.0 * t287 * t318;
+    let t325 = t274 * t298 - t275 * t296 + t276 * t297 - t274 * t300 - t288 * t318
+        - t287 * t319;
+    let t326 = 2.0 * t316 - 2.0 * t314 + 2.0 * t320 - 2.0 * t288 * t319;
+    let t327 = t274 * t305 + t275 * t306 + t276 * t307 + t279 * t302 - t278 * t303;
+    let t328 = t274 * t306 + t275 * t308 + t276 * t309 + t277 * t303 - t279 * t301;
+    let t329 = t274 * t307 + t275 * t309 + t276 * t310 + t278 * t301 - t277 * t302;
+    let t330 = p.m6 * t277 - t276 * t302 + t275 * t303;
+    let t331 = p.m6 * t278 - t274 * t303 + t276 * t301;
+    let t332 = p.m6 * t279 - t275 * t301 + t274 * t302;
+    let t333 = t45 * t305 + t48 * t306 + t51 * t307 + t273 * t302 - t272 * t303;
+    let t334 = t45 * t306 + t48 * t308 + t51 * t309 + t271 * t303 - t273 * t301;
+    let t335 = t45 * t307 + t48 * t309 + t51 * t310 + t272 * t301 - t271 * t302;
+    let t336 = p.m6 * t271 - t51 * t302 + t48 * t303;
+    let t337 = p.m6 * t272 - t45 * t303 + t51 * t301;
+    let t338 = p.m6 * t273 - t48 * t301 + t45 * t302;
+    let t339 = t45 * t321;
+    let t340 = t48 * t322;
+    let t341 = t51 * t323;
+    let t342 = t45 * t322;
+    let t343 = t48 * t324;
+    let t344 = t51 * t325;
+    let t345 = t45 * t323;
+    let t346 = t48 * t325;
+    let t347 = t51 * t326;
+    let t348 = t273 * t318;
+    let t349 = t272 * t319;
+    let t350 = t271 * t319;
+    let t351 = t273 * t317;
+    let t352 = t272 * t317;
+    let t353 = t271 * t318;
+    let t354 = t51 * t318;
+    let t355 = t48 * t319;
+    let t356 = t45 * t319;
+    let t357 = t51 * t317;
+    let t358 = t48 * t317;
+    let t359 = t45 * t318;
+    let t360 = t48 * t329;
+    let t361 = t51 * t328;
+    let t362 = t51 * t327;
+    let t363 = t45 * t329;
+    let t364 = t45 * t328;
+    let t365 = t48 * t327;
+    let t366 = t272 * t332;
+    let t367 = t273 * t331;
+    let t368 = t273 * t330;
+    let t369 = t271 * t332;
+    let t370 = t271 * t331;
+    let t371 = t272 * t330;
+    let t372 = t48 * t332;
+    let t373 = t51 * t331;
+    let t374 = t51 * t330;
+    let t375 = t45 * t332;
+    let t376 = t45 * t331;
+    let t377 = t48 * t330;
+    let t378 = t280 * t305 + t281 * t306 + t282 * t307 + t285 * t302 - t284 * t303
+        + 0.5 * t339 + 0.5 * t340 + 0.5 * t341 + 0.5 * t348 - 0.5 * t349 + 0.5 * t360
+        - 0.5 * t361 + 0.5 * t366 - 0.5 * t367;
+    let t379 = t280 * t306 + t281 * t308 + t282 * t309 + t283 * t303 - t285 * t301
+        + 0.5 * t342 + 0.5 * t343 + 0.5 * t344 + 0.5 * t350 - 0.5 * t351 + 0.5 * t362
+        - 0.5 * t363 + 0.5 * t368 - 0.5 * t369;
+    let t380 = t280 * t307 + t281 * t309 + t282 * t310 + t284 * t301 - t283 * t302
+        + 0.5 * t345 + 0.5 * t346 + 0.5 * t347 + 0.5 * t352 - 0.5 * t353 + 0.5 * t364
+        - 0.5 * t365 + 0.5 * t370 - 0.5 * t371;
+    let t381 = p.m6 * t283 - t282 * t302 + t281 * t303 - 0.5 * t354 + 0.5 * t355
+        + 0.5 * t372 - 0.5 * t373;
+    let t382 = p.m6 * t284 - t280 * t303 + t282 * t301 - 0.5 * t356 + 0.5 * t357
+        + 0.5 * t374 - 0.5 * t375;
+    let t383 = p.m6 * t285 - t281 * t301 + t280 * t302 - 0.5 * t358 + 0.5 * t359
+        + 0.5 * t376 - 0.5 * t377;
+    let t384 = 0.5 * t339 + 0.5 * t340 + 0.5 * t341 + 0.5 * t348 - 0.5 * t349
+        - 0.5 * t360 + 0.5 * t361 - 0.5 * t366 + 0.5 * t367;
+    let t385 = 0.5 * t342 + 0.5 * t343 + 0.5 * t344 + 0.5 * t350 - 0.5 * t351
+        - 0.5 * t362 + 0.5 * t363 - 0.5 * t368 + 0.5 * t369;
+    let t386 = 0.5 * t345 + 0.5 * t346 + 0.5 * t347 + 0.5 * t352 - 0.5 * t353
+        - 0.5 * t364 + 0.5 * t365 - 0.5 * t370 + 0.5 * t371;
+    let t387 = 0.5 * t355 - 0.5 * t354 - 0.5 * t372 + 0.5 * t373;
+    let t388 = 0.5 * t357 - 0.5 * t356 - 0.5 * t374 + 0.5 * t375;
+    let t389 = 0.5 * t359 - 0.5 * t358 - 0.5 * t376 + 0.5 * t377;
+    let t390 = t78;
+    let t391 = t251 + t301;
+    let t392 = t252 + t302;
+    let t393 = t253 + t303;
+    let t394 = t255 + t305;
+    let t395 = t256 + t306;
+    let t396 = t257 + t307;
+    let t397 = t258 + t308;
+    let t398 = t259 + t309;
+    let t399 = t260 + t310;
+    let t400 = t267 + t317;
+    let t401 = t268 + t318;
+    let t402 = t269 + t319;
+    let t403 = (2.0 * t264 - 2.0 * t265 + 2.0 * t270 - 2.0 * t236 * t267) + t321;
+    let t404 = (t226 * t245 - t224 * t247 + t225 * t249 - t226 * t248 - t237 * t267
+        - t236 * t268) + t322;
+    let t405 = (t224 * t246 - t225 * t245 + t225 * t250 - t226 * t249 - t238 * t267
+        - t236 * t269) + t323;
+    let t406 = (2.0 * t265 - 2.0 * t266 + 2.0 * t270 - 2.0 * t237 * t268) + t324;
+    let t407 = (t224 * t248 - t225 * t246 + t226 * t247 - t224 * t250 - t238 * t268
+        - t237 * t269) + t325;
+    let t408 = (2.0 * t266 - 2.0 * t264 + 2.0 * t270 - 2.0 * t238 * t269) + t326;
+    let t409 = (t224 * t255 + t225 * t256 + t226 * t257 + t229 * t252 - t228 * t253)
+        + t327;
+    let t410 = (t224 * t256 + t225 * t258 + t226 * t259 + t227 * t253 - t229 * t251)
+        + t328;
+    let t411 = (t224 * t257 + t225 * t259 + t226 * t260 + t228 * t251 - t227 * t252)
+        + t329;
+    let t412 = (p.m5 * t227 - t226 * t252 + t225 * t253) + t330;
+    let t413 = (p.m5 * t228 - t224 * t253 + t226 * t251) + t331;
+    let t414 = (p.m5 * t229 - t225 * t251 + t224 * t252) + t332;
+    let t415 = t37 * t394 + t40 * t395 + t43 * t396 + t223 * t392 - t222 * t393;
+    let t416 = t37 * t395 + t40 * t397 + t43 * t398 + t221 * t393 - t223 * t391;
+    let t417 = t37 * t396 + t40 * t398 + t43 * t399 + t222 * t391 - t221 * t392;
+    let t418 = t221 * t390 - t43 * t392 + t40 * t393;
+    let t419 = t222 * t390 - t37 * t393 + t43 * t391;
+    let t420 = t223 * t390 - t40 * t391 + t37 * t392;
+    let t421 = t37 * t403;
+    let t422 = t40 * t404;
+    let t423 = t43 * t405;
+    let t424 = t37 * t404;
+    let t425 = t40 * t406;
+    let t426 = t43 * t407;
+    let t427 = t37 * t405;
+    let t428 = t40 * t407;
+    let t429 = t43 * t408;
+    let t430 = t223 * t401;
+    let t431 = t222 * t402;
+    let t432 = t221 * t402;
+    let t433 = t223 * t400;
+    let t434 = t222 * t400;
+    let t435 = t221 * t401;
+    let t436 = t43 * t401;
+    let t437 = t40 * t402;
+    let t438 = t37 * t402;
+    let t439 = t43 * t400;
+    let t440 = t40 * t400;
+    let t441 = t37 * t401;
+    let t442 = t40 * t411;
+    let t443 = t43 * t410;
+    let t444 = t43 * t409;
+    let t445 = t37 * t411;
+    let t446 = t37 * t410;
+    let t447 = t40 * t409;
+    let t448 = t222 * t414;
+    let t449 = t223 * t413;
+    let t450 = t223 * t412;
+    let t451 = t221 * t414;
+    let t452 = t221 * t413;
+    let t453 = t222 * t412;
+    let t454 = t40 * t414;
+    let t455 = t43 * t413;
+    let t456 = t43 * t412;
+    let t457 = t37 * t414;
+    let t458 = t37 * t413;
+    let t459 = t40 * t412;
+    let t460 = t233 * t390 - t232 * t392 + t231 * t393 - 0.5 * t436 + 0.5 * t437
+        + 0.5 * t454 - 0.5 * t455;
+    let t461 = t234 * t390 - t230 * t393 + t232 * t391 - 0.5 * t438 + 0.5 * t439
+        + 0.5 * t456 - 0.5 * t457;
+    let t462 = t235 * t390 - t231 * t391 + t230 * t392 - 0.5 * t440 + 0.5 * t441
+        + 0.5 * t458 - 0.5 * t459;
+    let t463 = 0.5 * t437 - 0.5 * t436 - 0.5 * t454 + 0.5 * t455;
+    let t464 = 0.5 * t439 - 0.5 * t438 - 0.5 * t456 + 0.5 * t457;
+    let t465 = 0.5 * t441 - 0.5 * t440 - 0.5 * t458 + 0.5 * t459;
+    let t466 = p.m4 + t390;
+    let t467 = t201 + t391;
+    let t468 = t202 + t392;
+    let t469 = t203 + t393;
+    let t470 = t205 + t394;
+    let t471 = t206 + t395;
+    let t472 = t207 + t396;
+    let t473 = t208 + t397;
+    let t474 = t209 + t398;
+    let t475 = t210 + t399;
+    let t476 = t217 + t400;
+    let t477 = t218 + t401;
+    let t478 = t219 + t402;
+    let t479 = (2.0 * t214 - 2.0 * t215 + 2.0 * t220 - 2.0 * t187 * t217) + t403;
+    let t480 = (dq1 * t195 - t178 * t197 + t179 * t199 - dq1 * t198 - t188 * t217
+        - t187 * t218) + t404;
+    let t481 = (t178 * t196 - t179 * t195 + t179 * t200 - dq1 * t199 - t189 * t217
+        - t187 * t219) + t405;
+    let t482 = (2.0 * t215 - 2.0 * t216 + 2.0 * t220 - 2.0 * t188 * t218) + t406;
+    let t483 = (t178 * t198 - t179 * t196 + dq1 * t197 - t178 * t200 - t189 * t218
+        - t188 * t219) + t407;
+    let t484 = (t178 * t205 + t179 * t206 + dq1 * t207 + t182 * t202 - t181 * t203)
+        + t409;
+    let t485 = (t178 * t206 + t179 * t208 + dq1 * t209 + t180 * t203 - t182 * t201)
+        + t410;
+    let t486 = (t178 * t207 + t179 * t209 + dq1 * t210 + t181 * t201 - t180 * t202)
+        + t411;
+    let t487 = (p.m4 * t180 - dq1 * t202 + t179 * t203) + t412;
+    let t488 = (p.m4 * t181 - t178 * t203 + dq1 * t201) + t413;
+    let t489 = (p.m4 * t182 - t179 * t201 + t178 * t202) + t414;
+    let t490 = t18 * t470 + t17 * t471 + t177 * t468 - t176 * t469;
+    let t491 = t18 * t471 + t17 * t473 + t175 * t469 - t177 * t467;
+    let t492 = t18 * t472 + t17 * t474 + t176 * t467 - t175 * t468;
+    let t493 = t175 * t466 + t17 * t469;
+    let t494 = t176 * t466 - t18 * t469;
+    let t495 = t177 * t466 - t17 * t467 + t18 * t468;
+    let t496 = t18 * t479;
+    let t497 = t17 * t480;
+    let t498 = t18 * t480;
+    let t499 = t17 * t482;
+    let t500 = t18 * t481;
+    let t501 = t17 * t483;
+    let t502 = t177 * t477;
+    let t503 = t176 * t478;
+    let t504 = t175 * t478;
+    let t505 = t177 * t476;
+    let t506 = t176 * t476;
+    let t507 = t175 * t477;
+    let t508 = t17 * t478;
+    let t509 = t18 * t478;
+    let t510 = t17 * t476;
+    let t511 = t18 * t477;
+    let t512 = t17 * t486;
+    let t513 = t18 * t486;
+    let t514 = t18 * t485;
+    let t515 = t17 * t484;
+    let t516 = t176 * t489;
+    let t517 = t177 * t488;
+    let t518 = t177 * t487;
+    let t519 = t175 * t489;
+    let t520 = t175 * t488;
+    let t521 = t176 * t487;
+    let t522 = t17 * t489;
+    let t523 = t18 * t489;
+    let t524 = t18 * t488;
+    let t525 = t17 * t487;
+    let t526 = t184 * t466 - t183 * t468 + t90 * t469 + 0.5 * t508 + 0.5 * t522;
+    let t527 = t185 * t466 - t89 * t469 + t183 * t467 - 0.5 * t509 - 0.5 * t523;
+    let t528 = 0.5 * t508 - 0.5 * t522;
+    let t529 = 0.5 * t523 - 0.5 * t509;
+    let t530 = 0.5 * t511 - 0.5 * t510 - 0.5 * t524 + 0.5 * t525;
+    let t531 = p.m3 + t466;
+    let t532 = t155 + t467;
+    let t533 = t156 + t468;
+    let t534 = t157 + t469;
+    let t535 = t159 + t470;
+    let t536 = t160 + t471;
+    let t537 = t161 + t472;
+    let t538 = t162 + t473;
+    let t539 = t163 + t474;
+    let t540 = t164 + t475;
+    let t541 = t171 + t476;
+    let t542 = t172 + t477;
+    let t543 = t173 + t478;
+    let t544 = (2.0 * t168 - 2.0 * t169 + 2.0 * t174 - 2.0 * t141 * t171) + t479;
+    let t545 = (dq1 * t149 - t132 * t151 + t133 * t153 - dq1 * t152 - t142 * t171
+        - t141 * t172) + t480;
+    let t546 = (t132 * t150 - t133 * t149 + t133 * t154 - dq1 * t153 - t143 * t171
+        - t141 * t173) + t481;
+    let t547 = (2.0 * t169 - 2.0 * t170 + 2.0 * t174 - 2.0 * t142 * t172) + t482;
+    let t548 = (t132 * t152 - t133 * t150 + dq1 * t151 - t132 * t154 - t143 * t172
+        - t142 * t173) + t483;
+    let t549 = (t132 * t159 + t133 * t160 + dq1 * t161 + t136 * t156 - t135 * t157)
+        + t484;
+    let t550 = (t132 * t160 + t133 * t162 + dq1 * t163 + t134 * t157 - t136 * t155)
+        + t485;
+    let t551 = (t132 * t161 + t133 * t163 + dq1 * t164 + t135 * t155 - t134 * t156)
+        + t486;
+    let t552 = (p.m3 * t134 - dq1 * t156 + t133 * t157) + t487;
+    let t553 = (p.m3 * t135 - t132 * t157 + dq1 * t155) + t488;
+    let t554 = (p.m3 * t136 - t133 * t155 + t132 * t156) + t489;
+    let t555 = t18 * t535 + t17 * t536 + t131 * t533 - t130 * t534;
+    let t556 = t18 * t536 + t17 * t538 + t129 * t534 - t131 * t532;
+    let t557 = t18 * t537 + t17 * t539 + t130 * t532 - t129 * t533;
+    let t558 = t129 * t531 + t17 * t534;
+    let t559 = t130 * t531 - t18 * t534;
+    let t560 = t131 * t531 - t17 * t532 + t18 * t533;
+    let t561 = t18 * t544;
+    let t562 = t17 * t545;
+    let t563 = t18 * t545;
+    let t564 = t17 * t547;
+    let t565 = t18 * t546;
+    let t566 = t17 * t548;
+    let t567 = t131 * t542;
+    let t568 = t130 * t543;
+    let t569 = t129 * t543;
+    let t570 = t131 * t541;
+    let t571 = t130 * t541;
+    let t572 = t129 * t542;
+    let t573 = t17 * t543;
+    let t574 = t18 * t543;
+    let t575 = t17 * t551;
+    let t576 = t18 * t551;
+    let t577 = t18 * t550;
+    let t578 = t17 * t549;
+    let t579 = t130 * t554;
+    let t580 = t131 * t553;
+    let t581 = t131 * t552;
+    let t582 = t129 * t554;
+    let t583 = t129 * t553;
+    let t584 = t130 * t552;
+    let t585 = t17 * t554;
+    let t586 = t18 * t554;
+    let t587 = 0.5 * t573 - 0.5 * t585;
+    let t588 = 0.5 * t586 - 0.5 * t574;
+    let t589 = p.m2 + t531;
+    let t590 = t109 + t532;
+    let t591 = t110 + t533;
+    let t592 = t111 + t534;
+    let t593 = t114 + t536;
+    let t594 = t115 + t537;
+    let t595 = t117 + t539;
+    let t596 = t118 + t540;
+    let t597 = t127 + t543;
+    let t598 = (dq1 * t103 - t85 * t105 + t86 * t107 - dq1 * t106 - t96 * t125
+        - t95 * t126) + t545;
+    let t599 = (t85 * t115 + t86 * t117 + dq1 * t118 + t88 * t109 - t87 * t110) + t551;
+    let t600 = (t85 * t110 - t86 * t109) + t554;
+    let t601 = t18 * (t113 + t535) + t17 * t593 - t84 * t592;
+    let t602 = t18 * t593 + t17 * (t116 + t538) + t83 * t592;
+    let t603 = t18 * t594 + t17 * t595 + t84 * t590 - t83 * t591;
+    let t604 = t83 * t589 + t17 * t592;
+    let t605 = t84 * t589 - t18 * t592;
+    let t606 = t18
+        * ((t85 * t104 - t86 * t103 + t86 * t108 - dq1 * t107 - t97 * t125 - t95 * t127)
+            + t546);
+    let t607 = t17
+        * ((t85 * t106 - t86 * t104 + dq1 * t105 - t85 * t108 - t97 * t126 - t96 * t127)
+            + t548);
+    let t608 = t84 * (t125 + t541);
+    let t609 = t83 * (t126 + t542);
+    let t610 = t18 * ((t85 * t114 + t86 * t116 + dq1 * t117 + t87 * t111) + t550);
+    let t611 = t17 * ((t85 * t113 + t86 * t114 + dq1 * t115 - t88 * t111) + t549);
+    let t612 = t83 * ((p.m2 * t88 - t85 * t111 + dq1 * t109) + t553);
+    let t613 = t84 * ((p.m2 * t87 - dq1 * t110 + t86 * t111) + t552);
+    let t614 = (p.i1zz + p.m1 * (t80 * t80 + t81 * t81 + t82 * t82) - t82 * (p.m1 * t82))
+        + t596;
+    let t615 = t18 * t555;
+    let t616 = t17 * t556;
+    let t617 = t18 * t490;
+    let t618 = t17 * t491;
+    let t619 = t18
+        * (t89 * t470 + t90 * t471 + t183 * t472 + t186 * t468 - t185 * t469 + 0.5 * t496
+            + 0.5 * t497 + 0.5 * t502 - 0.5 * t503 + 0.5 * t512 + 0.5 * t516
+            - 0.5 * t517);
+    let t620 = t17
+        * (t89 * t471 + t90 * t473 + t183 * t474 + t184 * t469 - t186 * t467 + 0.5 * t498
+            + 0.5 * t499 + 0.5 * t504 - 0.5 * t505 - 0.5 * t513 + 0.5 * t518
+            - 0.5 * t519);
+    let t621 = t18 * t415;
+    let t622 = t17 * t416;
+    let t623 = t18
+        * (t230 * t394 + t231 * t395 + t232 * t396 + t235 * t392 - t234 * t393
+            + 0.5 * t421 + 0.5 * t422 + 0.5 * t423 + 0.5 * t430 - 0.5 * t431 + 0.5 * t442
+            - 0.5 * t443 + 0.5 * t448 - 0.5 * t449);
+    let t624 = t17
+        * (t230 * t395 + t231 * t397 + t232 * t398 + t233 * t393 - t235 * t391
+            + 0.5 * t424 + 0.5 * t425 + 0.5 * t426 + 0.5 * t432 - 0.5 * t433 + 0.5 * t444
+            - 0.5 * t445 + 0.5 * t450 - 0.5 * t451);
+    let t625 = t18 * t333;
+    let t626 = t17 * t334;
+    let t627 = t18 * t378;
+    let t628 = t17 * t379;
+    let t629 = t89 * t555;
+    let t630 = t90 * t556;
+    let t631 = t18
+        * (0.5 * t561 + 0.5 * t562 + 0.5 * t567 - 0.5 * t568 - 0.5 * t575 - 0.5 * t579
+            + 0.5 * t580);
+    let t632 = t17
+        * (0.5 * t563 + 0.5 * t564 + 0.5 * t569 - 0.5 * t570 + 0.5 * t576 - 0.5 * t581
+            + 0.5 * t582);
+    let t633 = t89 * t490;
+    let t634 = t90 * t491;
+    let t635 = t18
+        * (0.5 * t496 + 0.5 * t497 + 0.5 * t502 - 0.5 * t503 - 0.5 * t512 - 0.5 * t516
+            + 0.5 * t517);
+    let t636 = t17
+        * (0.5 * t498 + 0.5 * t499 + 0.5 * t504 - 0.5 * t505 + 0.5 * t513 - 0.5 * t518
+            + 0.5 * t519);
+    let t637 = t89 * t415;
+    let t638 = t90 * t416;
+    let t639 = t18
+        * (0.5 * t421 + 0.5 * t422 + 0.5 * t423 + 0.5 * t430 - 0.5 * t431 - 0.5 * t442
+            + 0.5 * t443 - 0.5 * t448 + 0.5 * t449);
+    let t640 = t17
+        * (0.5 * t424 + 0.5 * t425 + 0.5 * t426 + 0.5 * t432 - 0.5 * t433 - 0.5 * t444
+            + 0.5 * t445 - 0.5 * t450 + 0.5 * t451);
+    let t641 = t89 * t333;
+    let t642 = t90 * t334;
+    let t643 = t18 * t384;
+    let t644 = t17 * t385;
+    let t645 = t5
+        * (p.g * t7 * (p.m6 * t67 - t77) + p.g * p.m6 * t8 * t66
+            + p.g * (p.o5x * (-p.m5 - p.m6) - t69));
+    let t646 = p.g * t6 * t72;
+    let t647 = t3 * (t645 + t646 + p.g * (p.o4x * t73 - t74));
+    let t648 = p.g * t7 * (p.m6 * t11 + t77) + p.g * p.m6 * t8 * t14
+        + p.g * (t69 + p.o5x * t78);
+    let t649 = t6 * t648;
+    let t650 = p.g * t5 * t72;
+    let t651 = t649 + t650 + p.g * (p.o4z * t73 - p.m3 * p.c3z);
+    let t652 = t4 * t651;
+    let t653 = t3 * t651;
+    let t654 = t5 * t648;
+    let t655 = p.g * t6 * (t70 + t71 + p.m6 * t68);
+    let t656 = t4 * (t654 + t655 + p.g * (t74 + p.o4x * (p.m4 + p.m5 + p.m6)));
+    let t657 = t649 + t650;
+    let t658 = p.g * p.m6 * t6 * t14 + p.g * p.m6 * t5 * t8 * t65;
+    let t659 = 1.0 / t614;
+    let t660 = t603 * t659;
+    let t661 = t557 * t659;
+    let t662 = t492 * t659;
+    let t663 = t417 * t659;
+    let t664 = t335 * t659;
+    let t665 = t18 * t601 + t17 * t602 + t83 * t604 + t84 * t605 - t614 * t660 * t660;
+    let t666 = 1.0 / t665;
+    let t667 = t666 * (t615 + t616 + t83 * t558 + t84 * t559 - t614 * t660 * t661);
+    let t668 = t666 * (t617 + t618 + t83 * t493 + t84 * t494 - t614 * t660 * t662);
+    let t669 = t666 * (t621 + t622 + t83 * t418 + t84 * t419 - t614 * t660 * t663);
+    let t670 = t666 * (t625 + t626 + t83 * t336 + t84 * t337 - t614 * t660 * t664);
+    let t671 = t615 + t616 + t129 * t558 + t130 * t559 + t131 * t560 - t614 * t661 * t661
+        - t665 * t667 * t667;
+    let t672 = 1.0 / t671;
+    let t673 = t672
+        * (t617 + t618 + t129 * t493 + t130 * t494 + t131 * t495 - t614 * t661 * t662
+            - t665 * t667 * t668);
+    let t674 = t672
+        * (t621 + t622 + t129 * t418 + t130 * t419 + t131 * t420 - t614 * t661 * t663
+            - t665 * t667 * t669);
+    let t675 = t672
+        * (t625 + t626 + t129 * t336 + t130 * t337 + t131 * t338 - t614 * t661 * t664
+            - t665 * t667 * t670);
+    let t676 = t617 + t618 + t175 * t493 + t176 * t494 + t177 * t495 - t614 * t662 * t662
+        - t665 * t668 * t668 - t671 * t673 * t673;
+    let t677 = 1.0 / t676;
+    let t678 = t677
+        * (t621 + t622 + t175 * t418 + t176 * t419 + t177 * t420 - t614 * t662 * t663
+            - t665 * t668 * t669 - t671 * t673 * t674);
+    let t679 = t677
+        * (t625 + t626 + t175 * t336 + t176 * t337 + t177 * t338 - t614 * t662 * t664
+            - t665 * t668 * t670 - t671 * t673 * t675);
+    let t680 = t37 * t415 + t40 * t416 + t43 * t417 + t221 * t418 + t222 * t419
+        + t223 * t420 - t614 * t663 * t663 - t665 * t669 * t669 - t671 * t674 * t674
+        - t676 * t678 * t678;
+    let t681 = 1.0 / t680;
+    let t682 = t681
+        * (t37 * t333 + t40 * t334 + t43 * t335 + t221 * t336 + t222 * t337 + t223 * t338
+            - t614 * t663 * t664 - t665 * t669 * t670 - t671 * t674 * t675
+            - t676 * t678 * t679);
+    let t683 = u[0]
         - dq1
-            * (dq1
-                * (0.5 * t344 - t343 + 0.5 * t345 + 0.5 * t346 - 0.5 * t347 - 0.5 * t355
-                    - 0.5 * t357 - 0.5 * t358 - 0.5 * t359 - 0.5 * t360 - 0.5 * t371
-                    - 0.5 * t372 - 0.5 * t373 - 0.5 * t374 - 0.5 * t375 - 0.5 * t398
-                    - 0.5 * t399 - 0.5 * t400 - 0.5 * t401 - 0.5 * t402 - 0.5 * t403
-                    - 0.5 * t407 - 0.5 * t430 - 0.5 * t431 - 0.5 * t435 - 0.5 * t436
-                    - 0.5 * t437 - 0.5 * t438 - 0.5 * t439) + dq3 * t795 + dq4 * t796
-                + dq5 * t797 + dq6 * t798)
-        - dq2 * (dq3 * t799 + dq4 * t800 + dq5 * t801 + dq6 * t802)
-        - dq3
-            * (dq1 * t795 + dq2 * t799
-                + dq3
-                    * (p.m3 * (p.o3x * p.c3z * t2 - p.o3x * p.c3x * t3)
-                        + p.m4 * (t175 * t547 + t176 * t548)
-                        + p.m5 * (t210 * t550 + t211 * t551 + t212 * t548)
-                        + p.m6 * (t259 * t561 + t268 * t565 + t277 * t566)) + dq4 * t803
-                + dq5 * t804 + dq6 * t805)
-        - dq4
-            * (dq1 * t796 + dq2 * t800 + dq3 * t803
-                + dq4
-                    * (p.m4 * (p.c4z * t165 - p.c4x * t170)
-                        + p.m5 * (p.c5z * t6 * t569 - p.c5z * t7 * t570 + t170 * t213)
-                        + p.m6 * (t278 * t576 + t279 * t578 + t280 * t579)) + dq5 * t806
-                + dq6 * t807)
-        - dq5
-            * (dq1 * t797 + dq2 * t801 + dq3 * t804 + dq4 * t806
-                + dq5
-                    * (t590 - t591 + p.m5 * p.c5x * t581
-                        + p.m6 * (t284 * t597 + t287 * t599 + t288 * t600) + t740 - t741
-                        + t742) + dq6 * t808)
-        - dq6
-            * (dq1 * t798 + dq2 * t802 + dq3 * t805 + dq4 * t807 + dq5 * t808
-                + dq6 * (p.m6 * (p.c6y * t616 - p.c6z * t615) - t618 - t619))
-        - t872 * t895;
-    let t897 = u[2] - t0 * (t858 + t863) - t1 * (t864 + t867)
-        - dq1
-            * (dq1
-                * (-0.5 * t357 - 0.5 * t358 - 0.5 * t359 - 0.5 * t360 - 0.5 * t372
-                    - 0.5 * t373 - 0.5 * t374 - 0.5 * t375 - 0.5 * t399 - 0.5 * t400
-                    - 0.5 * t401 - 0.5 * t402 - 0.5 * t403 - 0.5 * t407 - 0.5 * t431
-                    - 0.5 * t435 - 0.5 * t436 - 0.5 * t437 - 0.5 * t438 - 0.5 * t439
-                    - 0.5 * t440 - 0.5 * t443 - 0.5 * t452 - 0.5 * t461) + dq2 * t809
-                + dq4 * t810 + dq5 * t811 + dq6 * t812)
+            * (0.5
+                * (2.0 * p.m1 * (t80 * (-dq1 * t81) + t81 * (dq1 * t80))
+                    + ((2.0 * t124 - 2.0 * t122 + 2.0 * t128 - 2.0 * t97 * t127)
+                        + ((2.0 * t170 - 2.0 * t168 + 2.0 * t174 - 2.0 * t143 * t173)
+                            + ((2.0 * t216 - 2.0 * t214 + 2.0 * t220 - 2.0 * t189 * t219)
+                                + t408)))))
         - dq2
-            * (dq1 * t809 + dq2 * (-0.5 * t695 - 0.5 * t696 - 0.5 * t697 - 0.5 * t698)
-                + dq4 * t813 + dq5 * t814 + dq6 * t815)
-        - dq3 * (dq4 * t816 + dq5 * t817 + dq6 * t818)
-        - dq4
-            * (dq1 * t810 + dq2 * t813 + dq3 * t816
-                + dq4
-                    * (p.m4 * (p.c4z * t173 - p.c4x * t174)
-                        + p.m5 * (p.c5z * t6 * t635 - p.c5z * t7 * t636 + t174 * t213)
-                        + p.m6 * (t278 * t635 + t279 * t638 + t280 * t639)) + dq5 * t819
-                + dq6 * t820)
-        - dq5
-            * (dq1 * t811 + dq2 * t814 + dq3 * t817 + dq4 * t819
-                + dq5
-                    * (t590 - t591 + t740 - t741 + t742 + p.m5 * p.c5x * t641
-                        + p.m6 * (t284 * t645 + t287 * t649 + t288 * t653)) + dq6 * t821)
-        - dq6
-            * (dq1 * t812 + dq2 * t815 + dq3 * t818 + dq4 * t820 + dq5 * t821
-                + dq6 * (p.m6 * (p.c6y * t658 - p.c6z * t657) - t618 - t619))
-        - t873 * t895 - t879 * t896;
-    let t898 = u[3] - t0 * (t2 * (t856 + t857) + t3 * t868)
-        - t1 * (t2 * t868 + t3 * (t865 + t866))
-        - dq1
-            * (dq1
-                * (-0.5 * t372 - 0.5 * t373 - 0.5 * t374 - 0.5 * t375 - 0.5 * t399
-                    - 0.5 * t400 - 0.5 * t401 - 0.5 * t402 - 0.5 * t403 - 0.5 * t407
-                    - 0.5 * t431 - 0.5 * t435 - 0.5 * t436 - 0.5 * t437 - 0.5 * t438
-                    - 0.5 * t439 - 0.5 * t462 - 0.5 * t471 - 0.5 * t480) + dq2 * t822
-                + dq3 * t823 + dq5 * t824 + dq6 * t825)
-        - dq2
-            * (dq1 * t822 + dq2 * (-0.5 * t699 - 0.5 * t700 - 0.5 * t701) + dq3 * t826
-                + dq5 * t827 + dq6 * t828)
+            * (t89 * t594 + t90 * t595 + t91 * t596 + t93 * t590 - t92 * t591
+                + 0.5 * t606 + 0.5 * t607 + 0.5 * t608 - 0.5 * t609 + 0.5 * t610
+                - 0.5 * t611 + 0.5 * t612 - 0.5 * t613)
         - dq3
-            * (dq1 * t823 + dq2 * t826 + dq3 * (-0.5 * t751 - 0.5 * t752 - 0.5 * t753)
-                + dq5 * t829 + dq6 * t830) - dq4 * (dq5 * t831 + dq6 * t832)
+            * (t89 * t537 + t90 * t539 + t137 * t540 + t139 * t532 - t138 * t533
+                + 0.5 * t565 + 0.5 * t566 + 0.5 * t571 - 0.5 * t572 + 0.5 * t577
+                - 0.5 * t578 + 0.5 * t583 - 0.5 * t584)
+        - dq4
+            * (t89 * t472 + t90 * t474 + t183 * t475 + t185 * t467 - t184 * t468
+                + 0.5 * t500 + 0.5 * t501 + 0.5 * t506 - 0.5 * t507 + 0.5 * t514
+                - 0.5 * t515 + 0.5 * t520 - 0.5 * t521)
         - dq5
-            * (dq1 * t824 + dq2 * t827 + dq3 * t829 + dq4 * t831
-                + dq5
-                    * (t590 - t591 + t740 - t741 + t742 - p.m5 * p.c5x * p.c5z * t6
-                        + p.m6 * (t284 * t666 + t287 * t667 + t288 * t668)) + dq6 * t833)
-        - dq6
-            * (dq1 * t825 + dq2 * t828 + dq3 * t830 + dq4 * t832 + dq5 * t833
-                + dq6
-                    * (p.o5x * p.m6 * p.c6y * t9 - t618 - t619
-                        + p.o5x * p.m6 * p.c6z * t8 + p.o6x * p.m6 * p.c6y * t6 * t9
-                        + p.o6x * p.m6 * p.c6z * t6 * t8 + p.m6 * p.c6x * p.c6y * t6 * t9
-                        + p.m6 * p.c6x * p.c6z * t6 * t8)) - t874 * t895 - t880 * t896
-        - t885 * t897;
-    let t899 = u[4]
+            * (t230 * t396 + t231 * t398 + t232 * t399 + t234 * t391 - t233 * t392
+                + 0.5 * t427 + 0.5 * t428 + 0.5 * t429 + 0.5 * t434 - 0.5 * t435
+                + 0.5 * t446 - 0.5 * t447 + 0.5 * t452 - 0.5 * t453) - dq6 * t380;
+    let t684 = u[1]
+        - t1
+            * (t647 + t652 + p.g * (p.o3x * (-p.m3 - p.m4 - p.m5 - p.m6) - p.m2 * p.c2x))
+        - t2 * (t653 + t656 - p.g * p.m2 * p.c2z)
+        - dq1
+            * (0.5 * t606 + 0.5 * t607 + 0.5 * t608 - 0.5 * t609 - 0.5 * t610
+                + 0.5 * t611 - 0.5 * t612 + 0.5 * t613)
+        - dq2
+            * (t89 * t601 + t90 * t602 + t91 * t603 + t92 * t604 + t93 * t605
+                + t94 * (t18 * t591 - t17 * t590)
+                + t18
+                    * (0.5 * t18
+                        * ((2.0 * t122 - 2.0 * t123 + 2.0 * t128 - 2.0 * t95 * t125)
+                            + t544) + 0.5 * t17 * t598 - 0.5 * t84 * t597
+                        - 0.5 * t17 * t599 - 0.5 * t84 * t600)
+                + t17
+                    * (0.5 * t18 * t598
+                        + 0.5 * t17
+                            * ((2.0 * t123 - 2.0 * t124 + 2.0 * t128 - 2.0 * t96 * t126)
+                                + t547) + 0.5 * t83 * t597 + 0.5 * t18 * t599
+                        + 0.5 * t83 * t600) + t83 * (0.5 * t17 * t597 - 0.5 * t17 * t600)
+                + t84 * (0.5 * t18 * t600 - 0.5 * t18 * t597))
+        - dq3
+            * (t18
+                * (t89 * t535 + t90 * t536 + t137 * t537 + t140 * t533 - t139 * t534
+                    + 0.5 * t561 + 0.5 * t562 + 0.5 * t567 - 0.5 * t568 + 0.5 * t575
+                    + 0.5 * t579 - 0.5 * t580)
+                + t17
+                    * (t89 * t536 + t90 * t538 + t137 * t539 + t138 * t534 - t140 * t532
+                        + 0.5 * t563 + 0.5 * t564 + 0.5 * t569 - 0.5 * t570 - 0.5 * t576
+                        + 0.5 * t581 - 0.5 * t582)
+                + t83
+                    * (t138 * t531 - t137 * t533 + t90 * t534 + 0.5 * t573 + 0.5 * t585)
+                + t84
+                    * (t139 * t531 - t89 * t534 + t137 * t532 - 0.5 * t574 - 0.5 * t586))
+        - dq4 * (t619 + t620 + t83 * t526 + t84 * t527)
+        - dq5 * (t623 + t624 + t83 * t460 + t84 * t461)
+        - dq6 * (t627 + t628 + t83 * t381 + t84 * t382) - t660 * t683;
+    let t685 = u[2] - t1 * (t647 + t652) - t2 * (t653 + t656)
+        - dq1
+            * (0.5 * t565 + 0.5 * t566 + 0.5 * t571 - 0.5 * t572 - 0.5 * t577
+                + 0.5 * t578 - 0.5 * t583 + 0.5 * t584)
+        - dq2
+            * (t629 + t630 + t91 * t557 + t92 * t558 + t93 * t559 + t94 * t560 + t631
+                + t632 + t83 * t587 + t84 * t588)
+        - dq3
+            * (t629 + t630 + t631 + t632 + t137 * t557 + t138 * t558 + t139 * t559
+                + t140 * t560 + t129 * t587 + t130 * t588
+                + t131
+                    * (0.5 * t18 * t542 - 0.5 * t17 * t541 - 0.5 * t18 * t553
+                        + 0.5 * t17 * t552))
+        - dq4
+            * (t619 + t620 + t129 * t526 + t130 * t527
+                + t131
+                    * (t186 * t466 - t90 * t467 + t89 * t468 - 0.5 * t510 + 0.5 * t511
+                        + 0.5 * t524 - 0.5 * t525))
+        - dq5 * (t623 + t624 + t129 * t460 + t130 * t461 + t131 * t462)
+        - dq6 * (t627 + t628 + t129 * t381 + t130 * t382 + t131 * t383) - t661 * t683
+        - t667 * t684;
+    let t686 = u[3] - t1 * (t3 * (t645 + t646) + t4 * t657)
+        - t2 * (t3 * t657 + t4 * (t654 + t655))
+        - dq1
+            * (0.5 * t500 + 0.5 * t501 + 0.5 * t506 - 0.5 * t507 - 0.5 * t514
+                + 0.5 * t515 - 0.5 * t520 + 0.5 * t521)
+        - dq2
+            * (t633 + t634 + t91 * t492 + t92 * t493 + t93 * t494 + t94 * t495 + t635
+                + t636 + t83 * t528 + t84 * t529)
+        - dq3
+            * (t633 + t634 + t635 + t636 + t137 * t492 + t138 * t493 + t139 * t494
+                + t140 * t495 + t129 * t528 + t130 * t529 + t131 * t530)
+        - dq4
+            * (t633 + t634 + t635 + t636 + t183 * t492 + t184 * t493 + t185 * t494
+                + t186 * t495 + t175 * t528 + t176 * t529 + t177 * t530)
+        - dq5 * (t623 + t624 + t175 * t460 + t176 * t461 + t177 * t462)
+        - dq6 * (t627 + t628 + t175 * t381 + t176 * t382 + t177 * t383) - t662 * t683
+        - t668 * t684 - t673 * t685;
+    let t687 = u[4]
         - p.g
             * (p.m6
-                * (t0 * (t2 * t5 * t855 + t3 * t4 * t855)
-                    + t1 * (t2 * t4 * t855 + t3 * t5 * (t7 * t326 + t6 * t284)))
-                + p.m5 * p.c5x * t7
-                    * (t0 * (t2 * t5 + t3 * t4) + t1 * (t2 * t4 - t3 * t5)))
+                * (t1 * (t3 * t6 * t79 + t4 * t5 * t79)
+                    + t2 * (t3 * t5 * t79 + t4 * t6 * (t8 * t67 + t7 * t14)))
+                + p.m5 * p.c5x * t8
+                    * (t1 * (t3 * t6 + t4 * t5) + t2 * (t3 * t5 - t4 * t6)))
         - dq1
-            * (dq1
-                * (-0.5 * t486 - 0.5 * t487 - 0.5 * t488 - 0.5 * t489 - 0.5 * t490
-                    - 0.5 * t493 - 0.5 * t509 - 0.5 * t510 - 0.5 * t514 - 0.5 * t515
-                    - 0.5 * t516 - 0.5 * t517 - 0.5 * t518) + dq2 * t834 + dq3 * t835
-                + dq4 * t836 + dq6 * t837)
+            * (0.5 * t427 + 0.5 * t428 + 0.5 * t429 + 0.5 * t434 - 0.5 * t435
+                - 0.5 * t446 + 0.5 * t447 - 0.5 * t452 + 0.5 * t453)
         - dq2
-            * (dq1 * t834
-                + dq2
-                    * (0.5 * t706 - 0.5 * t703 - 0.5 * t704 - 0.5 * t705 - 0.5 * t707
-                        - 0.5 * t708 - 0.5 * t709 - 0.5 * t710 + 0.5 * t711 - 0.5 * t712
-                        - 0.5 * t713 + 0.5 * t714) + dq3 * t838 + dq4 * t839
-                + dq6 * t840)
+            * (t637 + t638 + t91 * t417 + t92 * t418 + t93 * t419 + t94 * t420 + t639
+                + t640 + t83 * t463 + t84 * t464)
         - dq3
-            * (dq1 * t835 + dq2 * t838
-                + dq3
-                    * (0.5 * t706 - 0.5 * t704 - 0.5 * t705 - 0.5 * t707 - 0.5 * t709
-                        - 0.5 * t710 + 0.5 * t711 - 0.5 * t712 - 0.5 * t713 + 0.5 * t714
-                        - 0.5 * t754 - 0.5 * t755) + dq4 * t841 + dq6 * t842)
+            * (t637 + t638 + t639 + t640 + t137 * t417 + t138 * t418 + t139 * t419
+                + t140 * t420 + t129 * t463 + t130 * t464 + t131 * t465)
         - dq4
-            * (dq1 * t836 + dq2 * t839 + dq3 * t841
-                + dq4
-                    * (0.5 * t706 - 0.5 * t704 - 0.5 * t705 - 0.5 * t707 - 0.5 * t709
-                        - 0.5 * t710 + 0.5 * t711 - 0.5 * t712 - 0.5 * t713 + 0.5 * t714
-                        - t768 - 0.5 * t769) + dq6 * t843) - dq5 * dq6 * t844
+            * (t637 + t638 + t639 + t640 + t183 * t417 + t184 * t418 + t185 * t419
+                + t186 * t420 + t175 * t463 + t176 * t464 + t177 * t465)
+        - dq5 * dq6
+            * (0.5 * t9 * (t10 * t75 + 2.0 * t9 * t76)
+                + 0.5 * t10 * (t9 * t75 - 2.0 * t10 * t76))
         - dq6
-            * (dq1 * t837 + dq2 * t840 + dq3 * t842 + dq4 * t843 + dq5 * t844
-                + dq6
-                    * (t328 - t329 - p.o6x * p.m6 * p.c6y * t8
-                        + p.o6x * p.m6 * p.c6z * t9 - p.m6 * p.c6x * p.c6y * t8
-                        + p.m6 * p.c6x * p.c6z * t9)) - t875 * t895 - t881 * t896
-        - t886 * t897 - t890 * t898;
-    let t900 = (1.0
-        / (p.i6xx + p.m6 * (t320 + t321) - t870 * t876 * t876 - t877 * t882 * t882
-            - t883 * t887 * t887 - t888 * t891 * t891 - t892 * t894 * t894))
+            * (t37 * t378 + t40 * t379 + t43 * t380 + t221 * t381 + t222 * t382
+                + t223 * t383) - t663 * t683 - t669 * t684 - t674 * t685 - t678 * t686;
+    let t688 = (1.0
+        / (p.i6xx + p.m6 * (t15 + t16) - t614 * t664 * t664 - t665 * t670 * t670
+            - t671 * t675 * t675 - t676 * t679 * t679 - t680 * t682 * t682))
         * (u[5]
-            - t0
-                * (t2 * (p.g * p.m6 * t4 * t325 + p.g * p.m6 * t5 * t7 * t324)
-                    + t3 * t869)
             - t1
-                * (t2 * t869
-                    + t3 * (p.g * p.m6 * t4 * t284 + p.g * p.m6 * t5 * t7 * t327))
-            - dq1
-                * (dq1
-                    * (-0.5 * t524 - 0.5 * t527 - 0.5 * t528 - 0.5 * t529 - 0.5 * t530
-                        - 0.5 * t531) + dq2 * t845 + dq3 * t846 + dq4 * t847
-                    + dq5 * t848)
+                * (t3 * (p.g * p.m6 * t5 * t66 + p.g * p.m6 * t6 * t8 * t65) + t4 * t658)
+            - t2
+                * (t3 * t658 + t4 * (p.g * p.m6 * t5 * t14 + p.g * p.m6 * t6 * t8 * t68))
+            - dq1 * t386
             - dq2
-                * (dq1 * t845
-                    + dq2
-                        * (0.5 * t717 - 0.5 * t715 - 0.5 * t716 - 0.5 * t718 + 0.5 * t719
-                            + 0.5 * t720) + dq3 * t849 + dq4 * t850 + dq5 * t851)
+                * (t641 + t642 + t91 * t335 + t92 * t336 + t93 * t337 + t94 * t338 + t643
+                    + t644 + t83 * t387 + t84 * t388)
             - dq3
-                * (dq1 * t846 + dq2 * t849
-                    + dq3
-                        * (0.5 * t717 - 0.5 * t716 - 0.5 * t718 + 0.5 * t719 + 0.5 * t720
-                            - 0.5 * t757) + dq4 * t852 + dq5 * t853)
+                * (t641 + t642 + t643 + t644 + t137 * t335 + t138 * t336 + t139 * t337
+                    + t140 * t338 + t129 * t387 + t130 * t388 + t131 * t389)
             - dq4
-                * (dq1 * t847 + dq2 * t850 + dq3 * t852
-                    + dq4
-                        * (0.5 * t717 - 0.5 * t716 - 0.5 * t718 + 0.5 * t719 + 0.5 * t720
-                            - 0.5 * t770) + dq5 * t854)
+                * (t641 + t642 + t643 + t644 + t183 * t335 + t184 * t336 + t185 * t337
+                    + t186 * t338 + t175 * t387 + t176 * t388 + t177 * t389)
             - dq5
-                * (dq1 * t848 + dq2 * t851 + dq3 * t853 + dq4 * t854
-                    + dq5 * (-0.5 * t778 - 0.5 * t779)) - t876 * t895 - t882 * t896
-            - t887 * t897 - t891 * t898 - t894 * t899);
-    let t901 = t893 * t899 - t894 * t900;
-    let t902 = t889 * t898 - t890 * t901 - t891 * t900;
-    let t903 = t884 * t897 - t885 * t902 - t886 * t901 - t887 * t900;
-    let t904 = t878 * t896 - t879 * t903 - t880 * t902 - t881 * t901 - t882 * t900;
+                * (t230 * t333 + t231 * t334 + t232 * t335 + t233 * t336 + t234 * t337
+                    + t235 * t338 + t37 * t384 + t40 * t385 + t43 * t386 + t221 * t387
+                    + t222 * t388 + t223 * t389) - t664 * t683 - t670 * t684
+            - t675 * t685 - t679 * t686 - t682 * t687);
+    let t689 = t681 * t687 - t682 * t688;
+    let t690 = t677 * t686 - t678 * t689 - t679 * t688;
+    let t691 = t672 * t685 - t673 * t690 - t674 * t689 - t675 * t688;
+    let t692 = t666 * t684 - t667 * t691 - t668 * t690 - t669 * t689 - t670 * t688;
     [
         dq1,
         dq2,
@@ -6089,19 +4449,20 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         dq4,
         dq5,
         dq6,
-        t871 * t895 - t872 * t904 - t873 * t903 - t874 * t902 - t875 * t901
-            - t876 * t900,
-        t904,
-        t903,
-        t902,
-        t901,
-        t900,
+        t659 * t683 - t660 * t692 - t661 * t691 - t662 * t690 - t663 * t689
+            - t664 * t688,
+        t692,
+        t691,
+        t690,
+        t689,
+        t688,
     ]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
 ///
 /// `s` and the result are packed: the 12 × 12 S as its row-major upper triangle, 78 entries: S1_1, S1_2, …, S1_12, S2_2, …, S12_12.
 pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RICCATI] {
+    let q1 = x[0];
     let q2 = x[1];
     let q3 = x[2];
     let q4 = x[3];
@@ -6191,1692 +4552,1249 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let s11_11 = s[75];
     let s11_12 = s[76];
     let s12_12 = s[77];
-    let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = t0 * t2;
-    let t11 = t1 * t3;
-    let t12 = t10 - t11;
-    let t13 = p.o3x * t0;
-    let t14 = -t0 * t3 - t1 * t2;
-    let t15 = p.o3x * t1;
-    let t16 = p.o4x * t2;
-    let t17 = p.o4z * t3;
-    let t18 = t0 * t2 * t4;
-    let t19 = t0 * t3 * t5;
-    let t20 = t1 * t2 * t5;
-    let t21 = t1 * t3 * t4;
-    let t22 = t18 - t19 - t20 - t21;
-    let t23 = t0 * t2 * t5;
-    let t24 = t0 * t3 * t4;
-    let t25 = t1 * t2 * t4;
-    let t26 = t1 * t3 * t5;
-    let t27 = t23 + t24 + t25 - t26;
-    let t28 = p.o4x * t0 * t2;
-    let t29 = p.o4x * t1 * t3;
-    let t30 = p.o4z * t0 * t3;
-    let t31 = p.o4z * t1 * t2;
-    let t32 = t13 + t28 - t29 + t30 + t31;
-    let t33 = t26 - t23 - t24 - t25;
-    let t34 = p.o4x * t0 * t3;
-    let t35 = p.o4x * t1 * t2;
-    let t36 = p.o4z * t0 * t2;
-    let t37 = p.o4z * t1 * t3;
-    let t38 = p.o2z - t15 - t34 - t35 + t36 - t37;
-    let t39 = t2 * t4 * t6;
-    let t40 = t3 * t5 * t6;
-    let t41 = t39 - t40;
-    let t42 = p.o5x * t2 * t4;
-    let t43 = p.o5x * t3 * t5;
-    let t44 = -t3 * t4 * t6 - t2 * t5 * t6;
-    let t45 = p.o5x * t2 * t5;
-    let t46 = p.o5x * t3 * t4;
-    let t47 = t0 * t2 * t4 * t6;
-    let t48 = t0 * t3 * t5 * t6;
-    let t49 = t1 * t2 * t5 * t6;
-    let t50 = t1 * t3 * t4 * t6;
-    let t51 = t47 - t48 - t49 - t50;
-    let t52 = t0 * t2 * t4 * t7;
-    let t53 = t0 * t3 * t5 * t7;
-    let t54 = t1 * t2 * t5 * t7;
-    let t55 = t1 * t3 * t4 * t7;
-    let t56 = t53 - t52 + t54 + t55;
-    let t57 = p.o5x * t0 * t2 * t4;
-    let t58 = p.o5x * t0 * t3 * t5;
-    let t59 = p.o5x * t1 * t2 * t5;
-    let t60 = p.o5x * t1 * t3 * t4;
-    let t61 = t13 + t28 - t29 + t30 + t31 + t57 - t58 - t59 - t60;
-    let t62 = t0 * t2 * t5 * t6;
-    let t63 = t0 * t3 * t4 * t6;
-    let t64 = t1 * t2 * t4 * t6;
-    let t65 = t1 * t3 * t5 * t6;
-    let t66 = t65 - t62 - t63 - t64;
-    let t67 = t0 * t2 * t5 * t7 + t0 * t3 * t4 * t7 + t1 * t2 * t4 * t7
-        - t1 * t3 * t5 * t7;
-    let t68 = p.o5x * t0 * t2 * t5;
-    let t69 = p.o5x * t0 * t3 * t4;
-    let t70 = p.o5x * t1 * t2 * t4;
-    let t71 = p.o5x * t1 * t3 * t5;
-    let t72 = p.o2z - t15 - t34 - t35 + t36 - t37 - t68 - t69 - t70 + t71;
-    let t73 = t2 * t4 * t7 * t8;
-    let t74 = t2 * t5 * t9;
-    let t75 = t3 * t4 * t9;
-    let t76 = t3 * t5 * t7 * t8;
-    let t77 = t74 - t73 + t75 + t76;
-    let t78 = t2 * t4 * t7 * t9;
-    let t79 = t2 * t5 * t8;
-    let t80 = t3 * t4 * t8;
-    let t81 = t3 * t5 * t7 * t9;
-    let t82 = t78 + t79 + t80 - t81;
-    let t83 = p.o6x * t2 * t4 * t6;
-    let t84 = p.o6x * t3 * t5 * t6;
-    let t85 = p.o3x + t16 + t17 + t42 - t43 + t83 - t84;
-    let t86 = t2 * t4 * t9;
-    let t87 = t2 * t5 * t7 * t8;
-    let t88 = t3 * t4 * t7 * t8;
-    let t89 = t3 * t5 * t9;
-    let t90 = t86 + t87 + t88 - t89;
-    let t91 = t2 * t4 * t8 - t2 * t5 * t7 * t9 - t3 * t4 * t7 * t9 - t3 * t5 * t8;
-    let t92 = p.o6x * t2 * t5 * t6;
-    let t93 = p.o6x * t3 * t4 * t6;
-    let t94 = p.o4z * t2 - p.o4x * t3 - t45 - t46 - t92 - t93;
-    let t95 = t0 * t2 * t4 * t7 * t8;
-    let t96 = t0 * t2 * t5 * t9;
-    let t97 = t0 * t3 * t4 * t9;
-    let t98 = t0 * t3 * t5 * t7 * t8;
-    let t99 = t1 * t2 * t4 * t9;
-    let t100 = t1 * t2 * t5 * t7 * t8;
-    let t101 = t1 * t3 * t4 * t7 * t8;
-    let t102 = t1 * t3 * t5 * t9;
-    let t103 = t96 - t95 + t97 + t98 + t99 + t100 + t101 - t102;
-    let t104 = t0 * t2 * t4 * t7 * t9;
-    let t105 = t0 * t2 * t5 * t8;
-    let t106 = t0 * t3 * t4 * t8;
-    let t107 = t0 * t3 * t5 * t7 * t9;
-    let t108 = t1 * t2 * t4 * t8;
-    let t109 = t1 * t2 * t5 * t7 * t9;
-    let t110 = t1 * t3 * t4 * t7 * t9;
-    let t111 = t1 * t3 * t5 * t8;
-    let t112 = t104 + t105 + t106 - t107 + t108 - t109 - t110 - t111;
-    let t113 = p.o6x * t0 * t2 * t4 * t6;
-    let t114 = p.o6x * t0 * t3 * t5 * t6;
-    let t115 = p.o6x * t1 * t2 * t5 * t6;
-    let t116 = p.o6x * t1 * t3 * t4 * t6;
-    let t117 = t13 + t28 - t29 + t30 + t31 + t57 - t58 - t59 - t60 + t113 - t114 - t115
-        - t116;
-    let t118 = t0 * t2 * t4 * t9;
-    let t119 = t0 * t2 * t5 * t7 * t8;
-    let t120 = t0 * t3 * t4 * t7 * t8;
-    let t121 = t0 * t3 * t5 * t9;
-    let t122 = t1 * t2 * t4 * t7 * t8;
-    let t123 = t1 * t2 * t5 * t9;
-    let t124 = t1 * t3 * t4 * t9;
-    let t125 = t1 * t3 * t5 * t7 * t8;
-    let t126 = t118 + t119 + t120 - t121 + t122 - t123 - t124 - t125;
-    let t127 = t0 * t2 * t4 * t8 - t0 * t2 * t5 * t7 * t9 - t0 * t3 * t4 * t7 * t9
-        - t0 * t3 * t5 * t8 - t1 * t2 * t4 * t7 * t9 - t1 * t2 * t5 * t8
-        - t1 * t3 * t4 * t8 + t1 * t3 * t5 * t7 * t9;
-    let t128 = p.o6x * t0 * t2 * t5 * t6;
-    let t129 = p.o6x * t0 * t3 * t4 * t6;
-    let t130 = p.o6x * t1 * t2 * t4 * t6;
-    let t131 = p.o6x * t1 * t3 * t5 * t6;
-    let t132 = p.o2z - t15 - t34 - t35 + t36 - t37 - t68 - t69 - t70 + t71 - t128 - t129
-        - t130 + t131;
-    let t133 = p.c2x * t0 + p.c2z * t1;
-    let t134 = p.i2xz * t0;
-    let t135 = t134 - p.i2xx * t1;
-    let t136 = p.i2xz * t1;
-    let t137 = p.i2zz * t0 - t136;
-    let t138 = p.c3y * t1 * t3 - p.c3y * t0 * t2;
-    let t139 = t13 + p.c3x * t0 * t2 - p.c3x * t1 * t3 + p.c3z * t0 * t3
-        + p.c3z * t1 * t2;
-    let t140 = p.c3y * t0 * t3;
-    let t141 = p.c3y * t1 * t2;
-    let t142 = -t140 - t141;
-    let t143 = p.c3z + p.o3x * t3;
-    let t144 = -p.c3x - p.o3x * t2;
-    let t145 = p.i3xx * t14 + p.i3xz * t12;
-    let t146 = p.i3xy * t14;
-    let t147 = p.i3yz * t12;
-    let t148 = p.i3xz * t14;
-    let t149 = t148 + p.i3zz * t12;
-    let t150 = t22 * t32;
-    let t151 = t33 * t38;
-    let t152 = p.c4x + t150 + t151;
-    let t153 = p.c4z + t27 * t32 + t22 * t38;
-    let t154 = p.c4y * t0 * t3 * t5 - p.c4y * t0 * t2 * t4 + p.c4y * t1 * t2 * t5
-        + p.c4y * t1 * t3 * t4;
-    let t155 = t22 * t152 - t33 * t153;
-    let t156 = p.c4y * t0 * t2 * t5;
-    let t157 = p.c4y * t0 * t3 * t4;
-    let t158 = p.c4y * t1 * t2 * t4;
-    let t159 = p.c4y * t1 * t3 * t5;
-    let t160 = t159 - t156 - t157 - t158;
-    let t161 = p.o3x * t2 * t4;
-    let t162 = p.o3x * t3 * t5;
-    let t163 = p.o4x * t4;
-    let t164 = p.o4z * t5;
-    let t165 = t161 - t162 + t163 - t164;
-    let t166 = p.o3x * t2 * t5;
-    let t167 = p.o3x * t3 * t4;
-    let t168 = p.o4x * t5;
-    let t169 = p.o4z * t4;
-    let t170 = t166 + t167 + t168 + t169;
-    let t171 = p.c4z + t166 + t167 + t168 + t169;
-    let t172 = t162 - p.c4x - t161 - t163 + t164;
-    let t173 = t163 - t164;
-    let t174 = t168 + t169;
-    let t175 = p.c4z + t168 + t169;
-    let t176 = t164 - p.c4x - t163;
-    let t177 = p.i4xx * t33 + p.i4xz * t22;
-    let t178 = p.i4xy * t33;
-    let t179 = p.i4yz * t22;
-    let t180 = p.i4xz * t33;
-    let t181 = t180 + p.i4zz * t22;
-    let t182 = t56 * t61 + t67 * t72;
-    let t183 = p.c5x + t51 * t61 + t66 * t72;
-    let t184 = p.c5z + t27 * t61 + t22 * t72;
-    let t185 = t67 * t184;
-    let t186 = t22 * t182;
-    let t187 = t185 - t186;
-    let t188 = t22 * t183 - t66 * t184;
-    let t189 = t66 * t182 - t67 * t183;
-    let t190 = p.o3x * t2 * t4 * t6;
-    let t191 = p.o3x * t3 * t5 * t6;
-    let t192 = p.o4x * t4 * t6;
-    let t193 = p.o4z * t5 * t6;
-    let t194 = p.o3x * t2 * t4 * t7;
-    let t195 = p.o3x * t3 * t5 * t7;
-    let t196 = p.o4x * t4 * t7;
-    let t197 = p.o4z * t5 * t7;
-    let t198 = p.o3x * t2 * t5 * t6;
-    let t199 = p.o3x * t3 * t4 * t6;
-    let t200 = p.o4x * t5 * t6;
-    let t201 = p.o4z * t4 * t6;
-    let t202 = p.c5z * t6;
-    let t203 = t198 + t199 + t200 + t201 + t202;
-    let t204 = p.o4x * t5 * t7;
-    let t205 = p.o4z * t4 * t7;
-    let t206 = p.c5z * t7;
-    let t207 = -p.o3x * t2 * t5 * t7 - p.o3x * t3 * t4 * t7 - t204 - t205 - t206;
-    let t208 = p.c5x * t6;
-    let t209 = t162 - p.o5x - t161 - t163 + t164 - t208;
-    let t210 = t200 + t201 + t202;
-    let t211 = -t204 - t205 - t206;
-    let t212 = t164 - p.o5x - t163 - t208;
-    let t213 = -p.o5x - t208;
-    let t214 = p.i5xy * t67;
-    let t215 = p.i5xx * t66 + t214 + p.i5xz * t22;
-    let t216 = p.i5xy * t66 + p.i5yy * t67 + p.i5yz * t22;
-    let t217 = p.i5xz * t66;
-    let t218 = p.i5yz * t67;
-    let t219 = p.i5zz * t22;
-    let t220 = t217 + t218 + t219;
-    let t221 = p.i5xy * t6;
-    let t222 = p.i5xx * t7 + t221;
-    let t223 = p.i5xy * t7;
-    let t224 = t223 + p.i5yy * t6;
-    let t225 = p.i5xz * t7;
-    let t226 = p.i5yz * t6;
-    let t227 = t225 + t226;
-    let t228 = t66 * t222;
-    let t229 = t67 * t224;
-    let t230 = t22 * t227;
-    let t231 = t7 * t222;
-    let t232 = t6 * t224;
-    let t233 = p.o6x * t7 * t7;
-    let t234 = p.o6x * t6 * t7 * t8;
-    let t235 = t112 * t117;
-    let t236 = p.o6x * t6 * t7 * t9;
-    let t237 = t127 * t132;
-    let t238 = t235 - t236 + t237;
-    let t239 = p.c6x + t51 * t117 + t233 + t66 * t132;
-    let t240 = p.c6y + t103 * t117 + t234 + t126 * t132;
-    let t241 = p.c6z + t235 - t236 + t237;
-    let t242 = t126 * t241 - t127 * t240;
-    let t243 = t127 * t239;
-    let t244 = t243 - t66 * t241;
-    let t245 = t66 * t240 - t126 * t239;
-    let t246 = t82 * t85;
-    let t247 = t91 * t94;
-    let t248 = t246 - t236 + t247;
-    let t249 = p.c6x + t233 + t41 * t85 + t44 * t94;
-    let t250 = p.c6y + t234 + t77 * t85 + t90 * t94;
-    let t251 = p.c6z - t236 + t246 + t247;
-    let t252 = t6 * t8 * t251 + t6 * t9 * t250;
-    let t253 = t6 * t9 * t249;
-    let t254 = -t253 - t7 * t251;
-    let t255 = t6 * t8 * t249;
-    let t256 = t7 * t250 - t255;
-    let t257 = p.c6y * t6 * t9;
-    let t258 = p.c6z * t6 * t8;
-    let t259 = t200 + t201 + t257 + t258;
-    let t260 = p.o4x * t4 * t9;
-    let t261 = p.o4x * t5 * t7 * t8;
-    let t262 = p.o4z * t4 * t7 * t8;
-    let t263 = p.o4z * t5 * t9;
-    let t264 = p.o5x * t9;
-    let t265 = p.o6x * t6 * t9;
-    let t266 = p.c6x * t6 * t9;
-    let t267 = p.c6z * t7;
-    let t268 = t263 - t260 - t261 - t262 - t264 - t265 - t266 - t267;
-    let t269 = p.o4x * t4 * t8;
-    let t270 = p.o4x * t5 * t7 * t9;
-    let t271 = p.o4z * t4 * t7 * t9;
-    let t272 = p.o4z * t5 * t8;
-    let t273 = p.o5x * t8;
-    let t274 = p.o6x * t6 * t8;
-    let t275 = p.c6x * t6 * t8;
-    let t276 = p.c6y * t7;
-    let t277 = t270 - t269 + t271 + t272 - t273 - t274 - t275 + t276;
-    let t278 = t257 + t258;
-    let t279 = -t264 - t265 - t266 - t267;
-    let t280 = t276 - t273 - t274 - t275;
-    let t281 = p.c6z * t9 - p.c6y * t8;
-    let t282 = p.o6x * t8;
-    let t283 = p.c6x * t8;
-    let t284 = t282 + t283;
-    let t285 = -p.o6x * t9 - p.c6x * t9;
-    let t286 = p.i6xx * t66;
-    let t287 = p.i6xy * t126;
-    let t288 = p.i6xz * t127;
-    let t289 = t286 + t287 + t288;
-    let t290 = p.i6yz * t127;
-    let t291 = p.i6xy * t66 + p.i6yy * t126 + t290;
-    let t292 = p.i6xz * t66 + p.i6yz * t126 + p.i6zz * t127;
-    let t293 = p.i6xx * t7;
-    let t294 = p.i6xy * t6 * t8;
-    let t295 = p.i6xz * t6 * t9;
-    let t296 = t293 + t294 - t295;
-    let t297 = p.i6yz * t6 * t9;
-    let t298 = p.i6xy * t7 + p.i6yy * t6 * t8 - t297;
-    let t299 = p.i6yz * t6 * t8;
-    let t300 = p.i6xz * t7 + t299 - p.i6zz * t6 * t9;
-    let t301 = p.i6xy * t9;
-    let t302 = p.i6xz * t8;
-    let t303 = t301 + t302;
-    let t304 = p.i6yz * t8;
-    let t305 = p.i6yy * t9 + t304;
-    let t306 = p.i6yz * t9;
-    let t307 = t306 + p.i6zz * t8;
-    let t308 = t66 * t296;
-    let t309 = t126 * t298;
-    let t310 = t127 * t300;
-    let t311 = t7 * t296;
-    let t312 = t6 * t8 * t298;
-    let t313 = t6 * t9 * t300;
-    let t314 = t7 * t303;
-    let t315 = t6 * t8 * t305;
-    let t316 = t6 * t9 * t307;
-    let t317 = p.c6z * p.c6z;
-    let t318 = p.c6y * p.c6y;
-    let t319 = p.c6y * t9 + p.c6z * t8;
-    let t320 = p.i6xy * t8;
-    let t321 = p.i6xz * t9;
-    let t322 = p.i6yy - p.i6zz + p.m6 * (t317 - t318);
-    let t323 = p.i6yz - p.m6 * p.c6y * p.c6z;
-    let t324 = t320 - t321;
-    let t325 = t7 * t324;
-    let t326 = p.i6xx * t6;
-    let t327 = t9 * t322 + 2.0 * t8 * t323;
-    let t328 = p.m2 * t133 * (p.c2z * t0 - p.c2x * t1);
-    let t329 = t0 * t135;
-    let t330 = t1 * (-t136 - p.i2xx * t0);
-    let t331 = t1 * t137;
-    let t332 = t0 * (-t134 - p.i2zz * t1);
-    let t333 = t140 + t141;
-    let t334 = t138 * t333;
-    let t335 = p.c3x * t1 * t2;
-    let t336 = p.c3x * t0 * t3;
-    let t337 = p.c3z * t1 * t3;
-    let t338 = p.c3z * t0 * t2;
-    let t339 = t138 * t142;
-    let t340 = p.m3
-        * (2.0 * t334 + 2.0 * t139 * (t338 - t15 - t335 - t336 - t337) + 2.0 * t339);
-    let t341 = t11 - t10;
-    let t342 = t145 * t341;
-    let t343 = t14 * (t148 + p.i3xx * t341);
-    let t344 = t14 * t149;
-    let t345 = t12 * (p.i3xz * t341 + p.i3zz * t14);
-    let t346 = t156 + t157 + t158 - t159;
-    let t347 = t154 * t346;
-    let t348 = t33 * t152;
-    let t349 = t32 * t33;
-    let t350 = t36 - t15 - t34 - t35 - t37;
-    let t351 = t19 - t18 + t20 + t21;
-    let t352 = t38 * t351;
-    let t353 = t29 - t13 - t28 - t30 - t31;
-    let t354 = t153 * t351;
-    let t355 = t154 * t160;
-    let t356 = p.m4
-        * (2.0 * t347
-            + 2.0 * t155
-                * (t348 + t22 * (t349 + t22 * t350 + t352 + t33 * t353) - t354
-                    - t33 * (t150 + t151 + t27 * t350 + t22 * t353)) + 2.0 * t355);
-    let t357 = t177 * t351;
-    let t358 = t33 * (t180 + p.i4xx * t351);
-    let t359 = t33 * t181;
-    let t360 = t22 * (p.i4xz * t351 + p.i4zz * t33);
-    let t361 = t52 - t53 - t54 - t55;
-    let t362 = t184 * t361;
-    let t363 = t22 * t61;
-    let t364 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
-    let t365 = t33 * t72;
-    let t366 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
-    let t367 = t363 + t27 * t364 + t365 + t22 * t366;
-    let t368 = t33 * t182;
-    let t369 = t61 * t67;
-    let t370 = t72 * t361;
-    let t371 = t369 + t56 * t364 + t370 + t67 * t366;
-    let t372 = t362 + t67 * t367 - t368 - t22 * t371;
-    let t373 = t33 * t183;
-    let t374 = t61 * t66;
-    let t375 = t48 - t47 + t49 + t50;
-    let t376 = t72 * t375;
-    let t377 = t374 + t51 * t364 + t376 + t66 * t366;
-    let t378 = t184 * t375;
-    let t379 = t373 + t22 * t377 - t378 - t66 * t367;
-    let t380 = t182 * t375;
-    let t381 = t183 * t361;
-    let t382 = t380 + t66 * t371 - t381 - t67 * t377;
-    let t383 = p.m5 * (2.0 * t187 * t372 + 2.0 * t188 * t379 + 2.0 * t189 * t382);
-    let t384 = t215 * t375;
-    let t385 = t66 * (p.i5xx * t375 + p.i5xy * t361 + p.i5xz * t33);
-    let t386 = t216 * t361;
-    let t387 = t67 * (p.i5xy * t375 + p.i5yy * t361 + p.i5yz * t33);
-    let t388 = t33 * t220;
-    let t389 = p.i5xz * t375;
-    let t390 = p.i5yz * t361;
-    let t391 = p.i5zz * t33;
-    let t392 = t22 * (t389 + t390 + t391);
-    let t393 = t95 - t96 - t97 - t98 - t99 - t100 - t101 + t102;
-    let t394 = t241 * t393;
-    let t395 = t117 * t127;
-    let t396 = t36 - t15 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130
-        + t131;
-    let t397 = t107 - t104 - t105 - t106 - t108 + t109 + t110 + t111;
-    let t398 = t132 * t397;
-    let t399 = t29 - t13 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115
-        + t116;
-    let t400 = t395 + t112 * t396 + t398 + t127 * t399;
-    let t401 = t240 * t397;
-    let t402 = t117 * t126;
-    let t403 = t132 * t393;
-    let t404 = t402 + t103 * t396 + t403 + t126 * t399;
-    let t405 = t394 + t126 * t400 - t401 - t127 * t404;
-    let t406 = t239 * t397;
-    let t407 = t66 * t117;
-    let t408 = t132 * t375;
-    let t409 = t407 + t51 * t396 + t408 + t66 * t399;
-    let t410 = t241 * t375;
-    let t411 = t406 + t127 * t409 - t410 - t66 * t400;
-    let t412 = t240 * t375;
-    let t413 = t239 * t393;
-    let t414 = t412 + t66 * t404 - t413 - t126 * t409;
-    let t415 = p.m6 * (2.0 * t242 * t405 + 2.0 * t244 * t411 + 2.0 * t245 * t414);
-    let t416 = t289 * t375;
-    let t417 = p.i6xx * t375;
-    let t418 = p.i6xy * t393;
-    let t419 = p.i6xz * t397;
-    let t420 = t66 * (t417 + t418 + t419);
-    let t421 = t291 * t393;
-    let t422 = t126 * (p.i6xy * t375 + p.i6yy * t393 + p.i6yz * t397);
-    let t423 = t292 * t397;
-    let t424 = t127 * (p.i6xz * t375 + p.i6yz * t393 + p.i6zz * t397);
-    let t425 = p.m3
-        * (2.0 * t334 + 2.0 * t339 + 2.0 * t139 * (t338 - t335 - t336 - t337));
-    let t426 = t36 - t34 - t35 - t37;
-    let t427 = t29 - t28 - t30 - t31;
-    let t428 = p.m4
-        * (2.0 * t347 + 2.0 * t355
-            + 2.0 * t155
-                * (t348 - t354 + t22 * (t349 + t352 + t22 * t426 + t33 * t427)
-                    - t33 * (t150 + t151 + t27 * t426 + t22 * t427)));
-    let t429 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71;
-    let t430 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60;
-    let t431 = t363 + t365 + t27 * t429 + t22 * t430;
-    let t432 = t369 + t370 + t56 * t429 + t67 * t430;
-    let t433 = t362 - t368 + t67 * t431 - t22 * t432;
-    let t434 = t374 + t376 + t51 * t429 + t66 * t430;
-    let t435 = t373 - t378 + t22 * t434 - t66 * t431;
-    let t436 = t380 - t381 + t66 * t432 - t67 * t434;
-    let t437 = p.m5 * (2.0 * t187 * t433 + 2.0 * t188 * t435 + 2.0 * t189 * t436);
-    let t438 = t36 - t34 - t35 - t37 - t68 - t69 - t70 + t71 - t128 - t129 - t130 + t131;
-    let t439 = t29 - t28 - t30 - t31 - t57 + t58 + t59 + t60 - t113 + t114 + t115 + t116;
-    let t440 = t395 + t398 + t112 * t438 + t127 * t439;
-    let t441 = t402 + t403 + t103 * t438 + t126 * t439;
-    let t442 = t394 - t401 + t126 * t440 - t127 * t441;
-    let t443 = t407 + t408 + t51 * t438 + t66 * t439;
-    let t444 = t406 - t410 + t127 * t443 - t66 * t440;
-    let t445 = t412 - t413 + t66 * t441 - t126 * t443;
-    let t446 = p.m6 * (2.0 * t242 * t442 + 2.0 * t244 * t444 + 2.0 * t245 * t445);
-    let t447 = p.m4
-        * (2.0 * t347 + 2.0 * t355
-            + 2.0 * t155 * (t348 - t354 + t22 * (t349 + t352) - t33 * (t150 + t151)));
-    let t448 = t71 - t68 - t69 - t70;
-    let t449 = t58 - t57 + t59 + t60;
-    let t450 = t363 + t365 + t27 * t448 + t22 * t449;
-    let t451 = t369 + t370 + t56 * t448 + t67 * t449;
-    let t452 = t362 - t368 + t67 * t450 - t22 * t451;
-    let t453 = t374 + t376 + t51 * t448 + t66 * t449;
-    let t454 = t373 - t378 + t22 * t453 - t66 * t450;
-    let t455 = t380 - t381 + t66 * t451 - t67 * t453;
-    let t456 = p.m5 * (2.0 * t187 * t452 + 2.0 * t188 * t454 + 2.0 * t189 * t455);
-    let t457 = t71 - t68 - t69 - t70 - t128 - t129 - t130 + t131;
-    let t458 = t58 - t57 + t59 + t60 - t113 + t114 + t115 + t116;
-    let t459 = t395 + t398 + t112 * t457 + t127 * t458;
-    let t460 = t402 + t403 + t103 * t457 + t126 * t458;
-    let t461 = t394 - t401 + t126 * t459 - t127 * t460;
-    let t462 = t407 + t408 + t51 * t457 + t66 * t458;
-    let t463 = t406 - t410 + t127 * t462 - t66 * t459;
-    let t464 = t412 - t413 + t66 * t460 - t126 * t462;
-    let t465 = p.m6 * (2.0 * t242 * t461 + 2.0 * t244 * t463 + 2.0 * t245 * t464);
-    let t466 = t62 + t63 + t64 - t65;
-    let t467 = t61 * t375 + t72 * t466;
-    let t468 = t184 * t466 - t22 * t467;
-    let t469 = t186 - t185;
-    let t470 = t66 * t467 - t183 * t466;
-    let t471 = p.m5 * (2.0 * t187 * t468 + 2.0 * t188 * t469 + 2.0 * t189 * t470);
-    let t472 = t67 * t215;
-    let t473 = t66 * (p.i5xx * t67 + p.i5xy * t466);
-    let t474 = t216 * t466;
-    let t475 = t67 * (t214 + p.i5yy * t466);
-    let t476 = p.i5xz * t67;
-    let t477 = p.i5yz * t466;
-    let t478 = t22 * (t476 + t477);
-    let t479 = t0 * t2 * t5 * t6 * t8 + t0 * t3 * t4 * t6 * t8 + t1 * t2 * t4 * t6 * t8
-        - t1 * t3 * t5 * t6 * t8;
-    let t480 = p.o6x * t0 * t3 * t5 * t7 - p.o6x * t0 * t2 * t4 * t7
-        + p.o6x * t1 * t2 * t5 * t7 + p.o6x * t1 * t3 * t4 * t7;
-    let t481 = p.o6x * t7 * t7 * t9;
-    let t482 = p.o6x * t6 * t6 * t9;
-    let t483 = t1 * t3 * t5 * t6 * t9 - t0 * t2 * t5 * t6 * t9 - t0 * t3 * t4 * t6 * t9
-        - t1 * t2 * t4 * t6 * t9;
-    let t484 = p.o6x * t0 * t2 * t5 * t7 + p.o6x * t0 * t3 * t4 * t7
-        + p.o6x * t1 * t2 * t4 * t7 - p.o6x * t1 * t3 * t5 * t7;
-    let t485 = t117
-        * (t0 * t2 * t4 * t6 * t9 - t0 * t3 * t5 * t6 * t9 - t1 * t2 * t5 * t6 * t9
-            - t1 * t3 * t4 * t6 * t9) + t112 * t480 + t481 - t482 + t132 * t483
-        + t127 * t484;
-    let t486 = p.o6x * t7 * t7 * t8;
-    let t487 = p.o6x * t6 * t6 * t8;
-    let t488 = t117
-        * (t0 * t3 * t5 * t6 * t8 - t0 * t2 * t4 * t6 * t8 + t1 * t2 * t5 * t6 * t8
-            + t1 * t3 * t4 * t6 * t8) + t103 * t480 - t486 + t487 + t132 * t479
-        + t126 * t484;
-    let t489 = t241 * t479 + t126 * t485 - t240 * t483 - t127 * t488;
-    let t490 = p.o6x * t6 * t7;
-    let t491 = t56 * t117 + t51 * t480 + 2.0 * t490 + t67 * t132 + t66 * t484;
-    let t492 = t239 * t483 + t127 * t491 - t67 * t241 - t66 * t485;
-    let t493 = t67 * t240 + t66 * t488 - t239 * t479 - t126 * t491;
-    let t494 = p.m6 * (2.0 * t242 * t489 + 2.0 * t244 * t492 + 2.0 * t245 * t493);
-    let t495 = t67 * t289;
-    let t496 = p.i6xx * t67;
-    let t497 = p.i6xy * t479;
-    let t498 = p.i6xz * t483;
-    let t499 = t66 * (t496 + t497 + t498);
-    let t500 = t291 * t479;
-    let t501 = t126 * (p.i6xy * t67 + p.i6yy * t479 + p.i6yz * t483);
-    let t502 = t292 * t483;
-    let t503 = t127 * (p.i6xz * t67 + p.i6yz * t479 + p.i6zz * t483);
-    let t504 = t121 - t118 - t119 - t120 - t122 + t123 + t124 + t125;
-    let t505 = t117 * t393 - t234 + t132 * t504;
-    let t506 = t127 * t241 + t126 * t505 - t240 * t504 - t127 * t238;
-    let t507 = t239 * t504 - t66 * t505;
-    let t508 = t66 * t238 - t243;
-    let t509 = p.m6 * (2.0 * t242 * t506 + 2.0 * t244 * t507 + 2.0 * t245 * t508);
-    let t510 = p.i6xy * t127;
-    let t511 = p.i6xz * t504;
-    let t512 = t66 * (t510 + t511);
-    let t513 = t127 * t291;
-    let t514 = t126 * (p.i6yy * t127 + p.i6yz * t504);
-    let t515 = t292 * t504;
-    let t516 = t127 * (t290 + p.i6zz * t504);
-    let t517 = p.i3xy * t341;
-    let t518 = p.i3yz * t14;
-    let t519 = t143 * t333;
-    let t520 = t138 * t144;
-    let t521 = p.i4xy * t351;
-    let t522 = p.i4yz * t33;
-    let t523 = t171 * t346;
-    let t524 = t154 * t172;
-    let t525 = t222 * t375;
-    let t526 = t224 * t361;
-    let t527 = t33 * t227;
-    let t528 = t296 * t375;
-    let t529 = t298 * t393;
-    let t530 = t300 * t397;
-    let t531 = p.m3 * (t519 + t520 + p.o3x * t2 * t138 + p.o3x * t3 * t142);
-    let t532 = t161 - t162;
-    let t533 = t166 + t167;
-    let t534 = p.m4 * (t523 + t524 + t154 * t532 + t160 * t533);
-    let t535 = t190 - t191;
-    let t536 = t195 - t194;
-    let t537 = p.m5
-        * (t203 * t433 + t187 * t535 + t207 * t435 + t188 * t536 + t209 * t436
-            + t189 * t533);
-    let t538 = t85 * t91;
-    let t539 = t94 * (t81 - t78 - t79 - t80);
-    let t540 = t43 - t16 - t17 - t42 - t83 + t84;
-    let t541 = t538 + t82 * t94 + t539 + t91 * t540;
-    let t542 = t85 * t90;
-    let t543 = t73 - t74 - t75 - t76;
-    let t544 = t94 * t543;
-    let t545 = t542 + t77 * t94 + t544 + t90 * t540;
-    let t546 = t6 * t8 * t541 + t6 * t9 * t545;
-    let t547 = t44 * t85;
-    let t548 = t94 * (t40 - t39);
-    let t549 = t547 + t41 * t94 + t548 + t44 * t540;
-    let t550 = -t6 * t9 * t549 - t7 * t541;
-    let t551 = t7 * t545 - t6 * t8 * t549;
-    let t552 = p.m6
-        * (t252 * t442 + t242 * t546 + t254 * t444 + t244 * t550 + t256 * t445
-            + t245 * t551);
-    let t553 = p.m4 * (t523 + t524 + t154 * t165 + t160 * t170);
-    let t554 = t190 - t191 + t192 - t193;
-    let t555 = t195 - t194 - t196 + t197;
-    let t556 = p.m5
-        * (t203 * t452 + t187 * t554 + t207 * t454 + t188 * t555 + t209 * t455
-            + t170 * t189);
-    let t557 = -t45 - t46 - t92 - t93;
-    let t558 = t43 - t42 - t83 + t84;
-    let t559 = t538 + t539 + t82 * t557 + t91 * t558;
-    let t560 = t542 + t544 + t77 * t557 + t90 * t558;
-    let t561 = t6 * t8 * t559 + t6 * t9 * t560;
-    let t562 = t547 + t548 + t41 * t557 + t44 * t558;
-    let t563 = -t6 * t9 * t562 - t7 * t559;
-    let t564 = t7 * t560 - t6 * t8 * t562;
-    let t565 = p.m6
-        * (t252 * t461 + t242 * t561 + t254 * t463 + t244 * t563 + t256 * t464
-            + t245 * t564);
-    let t566 = -t198 - t199 - t200 - t201 - t202;
-    let t567 = p.c5x * t7 * t189;
-    let t568 = p.m5
-        * (t203 * t468 + t187 * t207 + t207 * t469 + t188 * t566 + t209 * t470 + t567);
-    let t569 = t67 * t222;
-    let t570 = p.i5xx * t6 - t223;
-    let t571 = t66 * t570;
-    let t572 = t224 * t466;
-    let t573 = t221 - p.i5yy * t7;
-    let t574 = t67 * t573;
-    let t575 = p.i5xz * t6;
-    let t576 = p.i5yz * t7;
-    let t577 = t22 * (t575 - t576);
-    let t578 = p.o6x * t3 * t5 * t7 - p.o6x * t2 * t4 * t7;
-    let t579 = p.o6x * t2 * t5 * t7 + p.o6x * t3 * t4 * t7;
-    let t580 = t481 - t482 + t85 * (t2 * t4 * t6 * t9 - t3 * t5 * t6 * t9) + t82 * t578
-        + t94 * (-t2 * t5 * t6 * t9 - t3 * t4 * t6 * t9) + t91 * t579;
-    let t581 = t487 - t486 + t85 * (t3 * t5 * t6 * t8 - t2 * t4 * t6 * t8) + t77 * t578
-        + t94 * (t2 * t5 * t6 * t8 + t3 * t4 * t6 * t8) + t90 * t579;
-    let t582 = t6 * t8 * t580 - t7 * t8 * t251 - t7 * t9 * t250 + t6 * t9 * t581;
-    let t583 = 2.0 * t490 + (t3 * t5 * t7 - t2 * t4 * t7) * t85 + t41 * t578
-        + (t3 * t4 * t7 + t2 * t5 * t7) * t94 + t44 * t579;
-    let t584 = t7 * t9 * t249 - t6 * t9 * t583 - t6 * t251 - t7 * t580;
-    let t585 = t6 * t250 + t7 * t581 + t7 * t8 * t249 - t6 * t8 * t583;
-    let t586 = p.m6
-        * (t252 * t489 + t242 * t582 + t254 * t492 + t244 * t584 + t256 * t493
-            + t245 * t585);
-    let t587 = t67 * t296;
-    let t588 = p.i6xy * t7 * t8;
-    let t589 = p.i6xz * t7 * t9;
-    let t590 = t326 - t588 + t589;
-    let t591 = t66 * t590;
-    let t592 = t298 * t479;
-    let t593 = p.i6xy * t6 - p.i6yy * t7 * t8 + p.i6yz * t7 * t9;
-    let t594 = t126 * t593;
-    let t595 = t300 * t483;
-    let t596 = p.i6xz * t6 - p.i6yz * t7 * t8 + p.i6zz * t7 * t9;
-    let t597 = t127 * t596;
-    let t598 = t85 * t543 - t234 + t94 * (t89 - t86 - t87 - t88);
-    let t599 = t6 * t8 * t598 - t6 * t9 * t251 + t6 * t8 * t250 + t6 * t9 * t248;
-    let t600 = -t255 - t7 * t598;
-    let t601 = t253 + t7 * t248;
-    let t602 = p.m6
-        * (t252 * t506 + t242 * t599 + t254 * t507 + t244 * t600 + t256 * t508
-            + t245 * t601);
-    let t603 = p.i6xy * t6 * t9;
-    let t604 = p.i6xz * t6 * t8;
-    let t605 = -t603 - t604;
-    let t606 = t66 * t605;
-    let t607 = t127 * t298;
-    let t608 = -t299 - p.i6yy * t6 * t9;
-    let t609 = t126 * t608;
-    let t610 = t300 * t504;
-    let t611 = -t297 - p.i6zz * t6 * t8;
-    let t612 = t127 * t611;
-    let t613 = p.m3 * (p.c3z * t333 - p.c3x * t138);
-    let t614 = t175 * t346;
-    let t615 = t154 * t176;
-    let t616 = p.m4 * (t614 + t615);
-    let t617 = p.m5 * (t210 * t372 + t211 * t379 + t212 * t382);
-    let t618 = p.m6 * (t259 * t405 + t268 * t411 + t277 * t414);
-    let t619 = p.m4 * (t614 + t615 + t154 * t173 + t160 * t174);
-    let t620 = t192 - t193;
-    let t621 = t197 - t196;
-    let t622 = p.m5
-        * (t210 * t452 + t187 * t620 + t211 * t454 + t188 * t621 + t212 * t455
-            + t174 * t189);
-    let t623 = p.o4x * t5 * t9 - p.o4x * t4 * t7 * t8 + p.o4z * t4 * t9
-        + p.o4z * t5 * t7 * t8;
-    let t624 = p.o4x * t4 * t7 * t9 + p.o4x * t5 * t8 + p.o4z * t4 * t8
-        - p.o4z * t5 * t7 * t9;
-    let t625 = p.m6
-        * (t259 * t461 + t242 * t620 + t268 * t463 + t244 * t623 + t277 * t464
-            + t245 * t624);
-    let t626 = -t200 - t201 - t202;
-    let t627 = p.m5
-        * (t567 + t210 * t468 + t187 * t211 + t211 * t469 + t188 * t626 + t212 * t470);
-    let t628 = p.c6y * t7 * t9;
-    let t629 = p.c6z * t7 * t8;
-    let t630 = -t204 - t205 - t628 - t629;
-    let t631 = p.o6x * t7 * t9;
-    let t632 = p.c6x * t7 * t9;
-    let t633 = p.c6z * t6;
-    let t634 = t631 - p.o4x * t5 * t6 * t8 - p.o4z * t4 * t6 * t8 + t632 - t633;
-    let t635 = p.o6x * t7 * t8;
-    let t636 = p.c6x * t7 * t8;
-    let t637 = p.c6y * t6;
-    let t638 = p.o4x * t5 * t6 * t9 + p.o4z * t4 * t6 * t9 + t635 + t636 + t637;
-    let t639 = p.m6
-        * (t259 * t489 + t242 * t630 + t268 * t492 + t244 * t634 + t277 * t493
-            + t245 * t638);
-    let t640 = p.c6y * t6 * t8 - p.c6z * t6 * t9;
-    let t641 = t242 * t640;
-    let t642 = t270 - t269 + t271 + t272 - t273 - t274 - t275;
-    let t643 = t260 + t261 + t262 - t263 + t264 + t265 + t266;
-    let t644 = p.m6
-        * (t259 * t506 + t641 + t268 * t507 + t244 * t642 + t277 * t508 + t245 * t643);
-    let t645 = p.m4 * (p.c4z * t346 - p.c4x * t154);
-    let t646 = p.m5 * (p.c5z * t6 * t372 - p.c5z * t7 * t379 + t213 * t382);
-    let t647 = p.m6 * (t278 * t405 + t279 * t411 + t280 * t414);
-    let t648 = p.m5 * (p.c5z * t6 * t433 - p.c5z * t7 * t435 + t213 * t436);
-    let t649 = p.m6 * (t278 * t442 + t279 * t444 + t280 * t445);
-    let t650 = p.m5
-        * (t567 - p.c5z * t7 * t187 + p.c5z * t6 * t468 - p.c5z * t6 * t188
-            - p.c5z * t7 * t469 + t213 * t470);
-    let t651 = -t628 - t629;
-    let t652 = t631 + t632 - t633;
-    let t653 = t635 + t636 + t637;
-    let t654 = p.m6
-        * (t278 * t489 + t242 * t651 + t279 * t492 + t244 * t652 + t280 * t493
-            + t245 * t653);
-    let t655 = -t273 - t274 - t275;
-    let t656 = t264 + t265 + t266;
-    let t657 = p.m6
-        * (t641 + t278 * t506 + t279 * t507 + t244 * t655 + t280 * t508 + t245 * t656);
-    let t658 = p.m5 * p.c5x * t379;
-    let t659 = p.m6 * (t281 * t405 + t284 * t411 + t285 * t414);
-    let t660 = t303 * t375;
-    let t661 = t305 * t393;
-    let t662 = t307 * t397;
-    let t663 = p.m5 * p.c5x * t435;
-    let t664 = p.m6 * (t281 * t442 + t284 * t444 + t285 * t445);
-    let t665 = p.m5 * p.c5x * t454;
-    let t666 = p.m6 * (t281 * t461 + t284 * t463 + t285 * t464);
-    let t667 = -t282 - t283;
-    let t668 = p.m6
-        * (t281 * t506 + t242 * t319 + t284 * t507 + t244 * t285 + t285 * t508
-            + t245 * t667);
-    let t669 = t66 * t324;
-    let t670 = t127 * t305;
-    let t671 = p.i6yy * t8 - t306;
-    let t672 = t126 * t671;
-    let t673 = t307 * t504;
-    let t674 = t304 - p.i6zz * t9;
-    let t675 = t127 * t674;
-    let t676 = p.m6 * (p.c6y * t414 - p.c6z * t411);
-    let t677 = p.m6 * (p.c6y * t445 - p.c6z * t444);
-    let t678 = p.m6 * (p.c6y * t464 - p.c6z * t463);
-    let t679 = p.m6 * (p.c6y * t493 - p.c6z * t492);
-    let t680 = p.m3 * (2.0 * p.o3x * t2 * t143 + 2.0 * p.o3x * t3 * t144);
-    let t681 = p.m4 * (2.0 * t171 * t532 + 2.0 * t172 * t533);
-    let t682 = p.m5 * (2.0 * t203 * t535 + 2.0 * t207 * t536 + 2.0 * t209 * t533);
-    let t683 = p.m6 * (2.0 * t252 * t546 + 2.0 * t254 * t550 + 2.0 * t256 * t551);
-    let t684 = p.m4 * (2.0 * t165 * t171 + 2.0 * t170 * t172);
-    let t685 = p.m5 * (2.0 * t203 * t554 + 2.0 * t207 * t555 + 2.0 * t170 * t209);
-    let t686 = p.m6 * (2.0 * t252 * t561 + 2.0 * t254 * t563 + 2.0 * t256 * t564);
-    let t687 = p.c5x * t7 * t209;
-    let t688 = p.m5 * (2.0 * t203 * t207 + 2.0 * t207 * t566 + 2.0 * t687);
-    let t689 = t6 * t222;
-    let t690 = t7 * t570;
-    let t691 = t7 * t224;
-    let t692 = t6 * t573;
-    let t693 = p.m6 * (2.0 * t252 * t582 + 2.0 * t254 * t584 + 2.0 * t256 * t585);
-    let t694 = t6 * t296;
-    let t695 = t7 * t590;
-    let t696 = t7 * t8 * t298;
-    let t697 = t6 * t8 * t593;
-    let t698 = t7 * t9 * t300;
-    let t699 = t6 * t9 * t596;
-    let t700 = p.m6 * (2.0 * t252 * t599 + 2.0 * t254 * t600 + 2.0 * t256 * t601);
-    let t701 = t7 * t605;
-    let t702 = t6 * t9 * t298;
-    let t703 = t6 * t8 * t608;
-    let t704 = t6 * t8 * t300;
-    let t705 = t6 * t9 * t611;
-    let t706 = p.m4 * (t165 * t175 + t171 * t173 + t170 * t176 + t172 * t174);
-    let t707 = p.m5
-        * (t210 * t554 + t203 * t620 + t211 * t555 + t207 * t621 + t170 * t212
-            + t174 * t209);
-    let t708 = p.m6
-        * (t259 * t561 + t252 * t620 + t268 * t563 + t254 * t623 + t277 * t564
-            + t256 * t624);
-    let t709 = p.c5x * t7 * t212;
-    let t710 = p.m5
-        * (t687 + t207 * t210 + t203 * t211 + t211 * t566 + t207 * t626 + t709);
-    let t711 = p.m6
-        * (t259 * t582 + t252 * t630 + t268 * t584 + t254 * t634 + t277 * t585
-            + t256 * t638);
-    let t712 = t252 * t640;
-    let t713 = p.m6
-        * (t259 * t599 + t712 + t268 * t600 + t254 * t642 + t277 * t601 + t256 * t643);
-    let t714 = p.m4 * (p.c4z * t532 - p.c4x * t533);
-    let t715 = p.m5 * (p.c5z * t6 * t535 - p.c5z * t7 * t536 + t213 * t533);
-    let t716 = p.m6 * (t278 * t546 + t279 * t550 + t280 * t551);
-    let t717 = p.c5x * t7 * t213;
-    let t718 = p.m5 * (t687 - p.c5z * t7 * t203 - p.c5z * t7 * t566 + t717);
-    let t719 = p.m6
-        * (t278 * t582 + t252 * t651 + t279 * t584 + t254 * t652 + t280 * t585
-            + t256 * t653);
-    let t720 = p.m6
-        * (t712 + t278 * t599 + t279 * t600 + t254 * t655 + t280 * t601 + t256 * t656);
-    let t721 = p.m5 * p.c5x * t536;
-    let t722 = p.m6 * (t281 * t546 + t284 * t550 + t285 * t551);
-    let t723 = p.m5 * p.c5x * t555;
-    let t724 = p.m6 * (t281 * t561 + t284 * t563 + t285 * t564);
-    let t725 = t6 * t303;
-    let t726 = t7 * t8 * t305;
-    let t727 = t7 * t9 * t307;
-    let t728 = p.m6
-        * (t281 * t599 + t252 * t319 + t284 * t600 + t254 * t285 + t285 * t601
-            + t256 * t667);
-    let t729 = t6 * t9 * t305;
-    let t730 = t6 * t8 * t671;
-    let t731 = t6 * t8 * t307;
-    let t732 = t6 * t9 * t674;
-    let t733 = p.m6 * (p.c6y * t551 - p.c6z * t550);
-    let t734 = p.m6 * (p.c6y * t564 - p.c6z * t563);
-    let t735 = p.m6 * (p.c6y * t585 - p.c6z * t584);
-    let t736 = p.m4 * (2.0 * t173 * t175 + 2.0 * t174 * t176);
-    let t737 = p.m5 * (2.0 * t210 * t620 + 2.0 * t211 * t621 + 2.0 * t174 * t212);
-    let t738 = p.m6 * (2.0 * t259 * t620 + 2.0 * t268 * t623 + 2.0 * t277 * t624);
-    let t739 = p.m5 * (2.0 * t709 + 2.0 * t210 * t211 + 2.0 * t211 * t626);
-    let t740 = p.m6 * (2.0 * t259 * t630 + 2.0 * t268 * t634 + 2.0 * t277 * t638);
-    let t741 = t259 * t640;
-    let t742 = p.m6 * (2.0 * t741 + 2.0 * t268 * t642 + 2.0 * t277 * t643);
-    let t743 = p.m5 * (t709 + t717 - p.c5z * t7 * t210 - p.c5z * t7 * t626);
-    let t744 = p.m6
-        * (t278 * t630 + t259 * t651 + t279 * t634 + t268 * t652 + t280 * t638
-            + t277 * t653);
-    let t745 = t278 * t640;
-    let t746 = p.m6
-        * (t741 + t745 + t279 * t642 + t268 * t655 + t280 * t643 + t277 * t656);
-    let t747 = p.m5 * p.c5x * t621;
-    let t748 = p.m6 * (t281 * t620 + t284 * t623 + t285 * t624);
-    let t749 = t281 * t640;
-    let t750 = p.m6
-        * (t749 + t259 * t319 + t284 * t642 + t268 * t285 + t285 * t643 + t277 * t667);
-    let t751 = p.m6 * (p.c6y * t624 - p.c6z * t623);
-    let t752 = p.m6 * (p.c6y * t638 - p.c6z * t634);
-    let t753 = p.m5 * p.c5x * t7 * t213;
-    let t754 = p.m6 * (2.0 * t278 * t651 + 2.0 * t279 * t652 + 2.0 * t280 * t653);
-    let t755 = p.m6 * (2.0 * t745 + 2.0 * t279 * t655 + 2.0 * t280 * t656);
-    let t756 = p.m6
-        * (t749 + t278 * t319 + t284 * t655 + t279 * t285 + t285 * t656 + t280 * t667);
-    let t757 = p.o6x * p.m6 * p.c6y * t7 * t8;
-    let t758 = p.o6x * p.m6 * p.c6z * t7 * t9;
-    let t759 = p.m6 * p.c6x * p.c6y * t7 * t8;
-    let t760 = p.m6 * p.c6x * p.c6z * t7 * t9;
-    let t761 = p.m6 * p.c6y * p.c6y * t6;
-    let t762 = p.m6 * p.c6z * p.c6z * t6;
-    let t763 = t8 * t327;
-    let t764 = t9 * (t8 * t322 - 2.0 * t9 * t323);
-    let t765 = t328 - 0.5 * t329 - 0.5 * t330 - 0.5 * t331 + 0.5 * t332 + 0.5 * t340
-        + 0.5 * t342 + 0.5 * t343 + 0.5 * t344 + 0.5 * t345 + 0.5 * t356 + 0.5 * t357
-        + 0.5 * t358 + 0.5 * t359 + 0.5 * t360 + 0.5 * t383 + 0.5 * t384 + 0.5 * t385
-        + 0.5 * t386 + 0.5 * t387 + 0.5 * t388 + 0.5 * t392 + 0.5 * t415 + 0.5 * t416
-        + 0.5 * t420 + 0.5 * t421 + 0.5 * t422 + 0.5 * t423 + 0.5 * t424;
-    let t766 = 0.5 * t342 + 0.5 * t343 + 0.5 * t344 + 0.5 * t345 + 0.5 * t357
-        + 0.5 * t358 + 0.5 * t359 + 0.5 * t360 + 0.5 * t384 + 0.5 * t385 + 0.5 * t386
-        + 0.5 * t387 + 0.5 * t388 + 0.5 * t392 + 0.5 * t416 + 0.5 * t420 + 0.5 * t421
-        + 0.5 * t422 + 0.5 * t423 + 0.5 * t424 + 0.5 * t425 + 0.5 * t428 + 0.5 * t437
-        + 0.5 * t446;
-    let t767 = 0.5 * t357 + 0.5 * t358 + 0.5 * t359 + 0.5 * t360 + 0.5 * t384
-        + 0.5 * t385 + 0.5 * t386 + 0.5 * t387 + 0.5 * t388 + 0.5 * t392 + 0.5 * t416
-        + 0.5 * t420 + 0.5 * t421 + 0.5 * t422 + 0.5 * t423 + 0.5 * t424 + 0.5 * t447
-        + 0.5 * t456 + 0.5 * t465;
-    let t768 = 0.5 * t471 + 0.5 * t472 + 0.5 * t473 + 0.5 * t474 + 0.5 * t475
-        + 0.5 * t478 + 0.5 * t494 + 0.5 * t495 + 0.5 * t499 + 0.5 * t500 + 0.5 * t501
-        + 0.5 * t502 + 0.5 * t503;
-    let t769 = 0.5 * t509 + 0.5 * t512 + 0.5 * t513 + 0.5 * t514 + 0.5 * t515
-        + 0.5 * t516;
-    let t770 = dq2 * t765 + dq3 * t766 + dq4 * t767 + dq5 * t768 + dq6 * t769;
-    let t771 = t517 + t518 + t521 + t522 + t525 + t526 + t527 + t528 + t529 + t530
-        + 0.5 * t531 + 0.5 * t534 + 0.5 * t537 + 0.5 * t552 + 0.5 * t613 + 0.5 * t616
-        + 0.5 * t617 + 0.5 * t618;
-    let t772 = t521 + t522 + t525 + t526 + t527 + t528 + t529 + t530 + 0.5 * t553
-        + 0.5 * t556 + 0.5 * t565 + 0.5 * t645 + 0.5 * t646 + 0.5 * t647;
-    let t773 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 + 0.5 * t568 + 0.5 * t569
-        + 0.5 * t571 + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t586 + 0.5 * t587
-        + 0.5 * t591 + 0.5 * t592 + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 + 0.5 * t658
-        + 0.5 * t659 + 0.5 * t660 + 0.5 * t661 + 0.5 * t662;
-    let t774 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 + 0.5 * t602 + 0.5 * t606
-        + 0.5 * t607 + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t676;
-    let t775 = dq1 * t765
-        + dq2
-            * (p.m2 * (p.c2y * p.c2z * t1 + p.c2x * p.c2y * t0) - p.i2xy * t0
-                - p.i2yz * t1 + t517 + t518 + p.m3 * (t519 + t520) + t521 + t522
-                + p.m4 * (t523 + t524) + p.m5 * (t203 * t372 + t207 * t379 + t209 * t382)
-                + t525 + t526 + t527 + p.m6 * (t252 * t405 + t254 * t411 + t256 * t414)
-                + t528 + t529 + t530) + dq3 * t771 + dq4 * t772 + dq5 * t773
-        + dq6 * t774;
-    let t776 = t521 + t522 + t525 + t526 + t527 + t528 + t529 + t530 + 0.5 * t619
-        + 0.5 * t622 + 0.5 * t625 + 0.5 * t645 + 0.5 * t648 + 0.5 * t649;
-    let t777 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 + 0.5 * t569 + 0.5 * t571
-        + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t587 + 0.5 * t591 + 0.5 * t592
-        + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 + 0.5 * t627 + 0.5 * t639 + 0.5 * t660
-        + 0.5 * t661 + 0.5 * t662 + 0.5 * t663 + 0.5 * t664;
-    let t778 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 + 0.5 * t606 + 0.5 * t607
-        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t644 + 0.5 * t677;
-    let t779 = dq1 * t766 + dq2 * t771
-        + dq3
-            * (t517 + t518 + t521 + t522 + t525 + t526 + t527 + t528 + t529 + t530 + t613
-                + t616 + p.m5 * (t210 * t433 + t211 * t435 + t212 * t436)
-                + p.m6 * (t259 * t442 + t268 * t444 + t277 * t445)) + dq4 * t776
-        + dq5 * t777 + dq6 * t778;
-    let t780 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 + 0.5 * t569 + 0.5 * t571
-        + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t587 + 0.5 * t591 + 0.5 * t592
-        + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 + 0.5 * t650 + 0.5 * t654 + 0.5 * t660
-        + 0.5 * t661 + 0.5 * t662 + 0.5 * t665 + 0.5 * t666;
-    let t781 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 + 0.5 * t606 + 0.5 * t607
-        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t657 + 0.5 * t678;
-    let t782 = dq1 * t767 + dq2 * t772 + dq3 * t776
-        + dq4
-            * (t521 + t522 + t525 + t526 + t527 + t528 + t529 + t530 + t645
-                + p.m5 * (p.c5z * t6 * t452 - p.c5z * t7 * t454 + t213 * t455)
-                + p.m6 * (t278 * t461 + t279 * t463 + t280 * t464)) + dq5 * t780
-        + dq6 * t781;
-    let t783 = 0.5 * t496 + 0.5 * t497 + 0.5 * t498 + 0.5 * t668 + 0.5 * t669
-        + 0.5 * t670 + 0.5 * t672 + 0.5 * t673 + 0.5 * t675 + 0.5 * t679;
-    let t784 = dq1 * t768 + dq2 * t773 + dq3 * t777 + dq4 * t780
-        + dq5
-            * (t476 + t477 + p.m5 * p.c5x * t469
-                + p.m6 * (t281 * t489 + t284 * t492 + t285 * t493) + t67 * t303
-                + t305 * t479 + t307 * t483) + dq6 * t783;
-    let t785 = dq1 * t769 + dq2 * t774 + dq3 * t778 + dq4 * t781 + dq5 * t783
-        + dq6 * (t510 + t511 + p.m6 * (p.c6y * t508 - p.c6z * t507));
-    let t786 = 0.5 * t531 + 0.5 * t534 + 0.5 * t537 + 0.5 * t552 - 0.5 * t613
-        - 0.5 * t616 - 0.5 * t617 - 0.5 * t618;
-    let t787 = 0.5 * t553 + 0.5 * t556 + 0.5 * t565 - 0.5 * t645 - 0.5 * t646
-        - 0.5 * t647;
-    let t788 = 0.5 * t568 - 0.5 * t389 - 0.5 * t390 - 0.5 * t391 + 0.5 * t569
-        + 0.5 * t571 + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t586 + 0.5 * t587
-        + 0.5 * t591 + 0.5 * t592 + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 - 0.5 * t658
-        - 0.5 * t659 - 0.5 * t660 - 0.5 * t661 - 0.5 * t662;
-    let t789 = 0.5 * t602 - 0.5 * t417 - 0.5 * t418 - 0.5 * t419 + 0.5 * t606
-        + 0.5 * t607 + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 - 0.5 * t676;
-    let t790 = dq1
-        * (0.5 * t329 - t328 + 0.5 * t330 + 0.5 * t331 - 0.5 * t332 - 0.5 * t340
-            - 0.5 * t342 - 0.5 * t343 - 0.5 * t344 - 0.5 * t345 - 0.5 * t356 - 0.5 * t357
-            - 0.5 * t358 - 0.5 * t359 - 0.5 * t360 - 0.5 * t383 - 0.5 * t384 - 0.5 * t385
-            - 0.5 * t386 - 0.5 * t387 - 0.5 * t388 - 0.5 * t392 - 0.5 * t415 - 0.5 * t416
-            - 0.5 * t420 - 0.5 * t421 - 0.5 * t422 - 0.5 * t423 - 0.5 * t424)
-        + dq3 * t786 + dq4 * t787 + dq5 * t788 + dq6 * t789;
-    let t791 = 0.5 * t680 + 0.5 * t681 + 0.5 * t682 + 0.5 * t683;
-    let t792 = 0.5 * t684 + 0.5 * t685 + 0.5 * t686;
-    let t793 = 0.5 * t688 + 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692
-        + 0.5 * t693 + 0.5 * t694 + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698
-        - 0.5 * t699;
-    let t794 = 0.5 * t700 + 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704
-        - 0.5 * t705;
-    let t795 = dq3 * t791 + dq4 * t792 + dq5 * t793 + dq6 * t794;
-    let t796 = 0.5 * t706 + 0.5 * t707 + 0.5 * t708 + 0.5 * t714 + 0.5 * t715
-        + 0.5 * t716;
-    let t797 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t710
-        + 0.5 * t711 + 0.5 * t721 + 0.5 * t722;
-    let t798 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t713 + 0.5 * t733;
-    let t799 = dq1 * t786 + dq2 * t791
-        + dq3
-            * (p.m3 * (p.o3x * p.c3z * t2 - p.o3x * p.c3x * t3)
-                + p.m4 * (t175 * t532 + t176 * t533)
-                + p.m5 * (t210 * t535 + t211 * t536 + t212 * t533)
-                + p.m6 * (t259 * t546 + t268 * t550 + t277 * t551)) + dq4 * t796
-        + dq5 * t797 + dq6 * t798;
-    let t800 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t718
-        + 0.5 * t719 + 0.5 * t723 + 0.5 * t724;
-    let t801 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t720 + 0.5 * t734;
-    let t802 = dq1 * t787 + dq2 * t792 + dq3 * t796
-        + dq4
-            * (p.m4 * (p.c4z * t165 - p.c4x * t170)
-                + p.m5 * (p.c5z * t6 * t554 - p.c5z * t7 * t555 + t170 * t213)
-                + p.m6 * (t278 * t561 + t279 * t563 + t280 * t564)) + dq5 * t800
-        + dq6 * t801;
-    let t803 = 0.5 * t325 + 0.5 * t326 - 0.5 * t588 + 0.5 * t589 + 0.5 * t728
-        - 0.5 * t729 + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 + 0.5 * t735;
-    let t804 = dq1 * t788 + dq2 * t793 + dq3 * t797 + dq4 * t800
-        + dq5
-            * (t575 - t576 + p.m5 * p.c5x * t566
-                + p.m6 * (t281 * t582 + t284 * t584 + t285 * t585) + t725 - t726 + t727)
-        + dq6 * t803;
-    let t805 = dq1 * t789 + dq2 * t794 + dq3 * t798 + dq4 * t801 + dq5 * t803
-        + dq6 * (p.m6 * (p.c6y * t601 - p.c6z * t600) - t603 - t604);
-    let t806 = 0.5 * t613 - 0.5 * t531 - 0.5 * t534 - 0.5 * t537 - 0.5 * t552
-        + 0.5 * t616 + 0.5 * t617 + 0.5 * t618;
-    let t807 = 0.5 * t619 + 0.5 * t622 + 0.5 * t625 - 0.5 * t645 - 0.5 * t648
-        - 0.5 * t649;
-    let t808 = 0.5 * t569 - 0.5 * t389 - 0.5 * t390 - 0.5 * t391 + 0.5 * t571
-        + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t587 + 0.5 * t591 + 0.5 * t592
-        + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 + 0.5 * t627 + 0.5 * t639 - 0.5 * t660
-        - 0.5 * t661 - 0.5 * t662 - 0.5 * t663 - 0.5 * t664;
-    let t809 = 0.5 * t606 - 0.5 * t417 - 0.5 * t418 - 0.5 * t419 + 0.5 * t607
-        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t644 - 0.5 * t677;
-    let t810 = dq1
-        * (-0.5 * t342 - 0.5 * t343 - 0.5 * t344 - 0.5 * t345 - 0.5 * t357 - 0.5 * t358
-            - 0.5 * t359 - 0.5 * t360 - 0.5 * t384 - 0.5 * t385 - 0.5 * t386 - 0.5 * t387
-            - 0.5 * t388 - 0.5 * t392 - 0.5 * t416 - 0.5 * t420 - 0.5 * t421 - 0.5 * t422
-            - 0.5 * t423 - 0.5 * t424 - 0.5 * t425 - 0.5 * t428 - 0.5 * t437
-            - 0.5 * t446) + dq2 * t806 + dq4 * t807 + dq5 * t808 + dq6 * t809;
-    let t811 = 0.5 * t706 + 0.5 * t707 + 0.5 * t708 - 0.5 * t714 - 0.5 * t715
-        - 0.5 * t716;
-    let t812 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t710
-        + 0.5 * t711 - 0.5 * t721 - 0.5 * t722;
-    let t813 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t713 - 0.5 * t733;
-    let t814 = dq1 * t806 + dq2 * (-0.5 * t680 - 0.5 * t681 - 0.5 * t682 - 0.5 * t683)
-        + dq4 * t811 + dq5 * t812 + dq6 * t813;
-    let t815 = 0.5 * t736 + 0.5 * t737 + 0.5 * t738;
-    let t816 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t739
-        + 0.5 * t740;
-    let t817 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t742;
-    let t818 = dq4 * t815 + dq5 * t816 + dq6 * t817;
-    let t819 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t743
-        + 0.5 * t744 + 0.5 * t747 + 0.5 * t748;
-    let t820 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t746 + 0.5 * t751;
-    let t821 = dq1 * t807 + dq2 * t811 + dq3 * t815
-        + dq4
-            * (p.m4 * (p.c4z * t173 - p.c4x * t174)
-                + p.m5 * (p.c5z * t6 * t620 - p.c5z * t7 * t621 + t174 * t213)
-                + p.m6 * (t278 * t620 + t279 * t623 + t280 * t624)) + dq5 * t819
-        + dq6 * t820;
-    let t822 = 0.5 * t325 + 0.5 * t326 - 0.5 * t588 + 0.5 * t589 - 0.5 * t729
-        + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 + 0.5 * t750 + 0.5 * t752;
-    let t823 = dq1 * t808 + dq2 * t812 + dq3 * t816 + dq4 * t819
-        + dq5
-            * (t575 - t576 + t725 - t726 + t727 + p.m5 * p.c5x * t626
-                + p.m6 * (t281 * t630 + t284 * t634 + t285 * t638)) + dq6 * t822;
-    let t824 = dq1 * t809 + dq2 * t813 + dq3 * t817 + dq4 * t820 + dq5 * t822
-        + dq6 * (p.m6 * (p.c6y * t643 - p.c6z * t642) - t603 - t604);
-    let t825 = 0.5 * t645 - 0.5 * t553 - 0.5 * t556 - 0.5 * t565 + 0.5 * t646
-        + 0.5 * t647;
-    let t826 = 0.5 * t645 - 0.5 * t619 - 0.5 * t622 - 0.5 * t625 + 0.5 * t648
-        + 0.5 * t649;
-    let t827 = 0.5 * t569 - 0.5 * t389 - 0.5 * t390 - 0.5 * t391 + 0.5 * t571
-        + 0.5 * t572 + 0.5 * t574 + 0.5 * t577 + 0.5 * t587 + 0.5 * t591 + 0.5 * t592
-        + 0.5 * t594 + 0.5 * t595 + 0.5 * t597 + 0.5 * t650 + 0.5 * t654 - 0.5 * t660
-        - 0.5 * t661 - 0.5 * t662 - 0.5 * t665 - 0.5 * t666;
-    let t828 = 0.5 * t606 - 0.5 * t417 - 0.5 * t418 - 0.5 * t419 + 0.5 * t607
-        + 0.5 * t609 + 0.5 * t610 + 0.5 * t612 + 0.5 * t657 - 0.5 * t678;
-    let t829 = dq1
-        * (-0.5 * t357 - 0.5 * t358 - 0.5 * t359 - 0.5 * t360 - 0.5 * t384 - 0.5 * t385
-            - 0.5 * t386 - 0.5 * t387 - 0.5 * t388 - 0.5 * t392 - 0.5 * t416 - 0.5 * t420
-            - 0.5 * t421 - 0.5 * t422 - 0.5 * t423 - 0.5 * t424 - 0.5 * t447 - 0.5 * t456
-            - 0.5 * t465) + dq2 * t825 + dq3 * t826 + dq5 * t827 + dq6 * t828;
-    let t830 = 0.5 * t714 - 0.5 * t706 - 0.5 * t707 - 0.5 * t708 + 0.5 * t715
-        + 0.5 * t716;
-    let t831 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t718
-        + 0.5 * t719 - 0.5 * t723 - 0.5 * t724;
-    let t832 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t720 - 0.5 * t734;
-    let t833 = dq1 * t825 + dq2 * (-0.5 * t684 - 0.5 * t685 - 0.5 * t686) + dq3 * t830
-        + dq5 * t831 + dq6 * t832;
-    let t834 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + 0.5 * t743
-        + 0.5 * t744 - 0.5 * t747 - 0.5 * t748;
-    let t835 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t746 - 0.5 * t751;
-    let t836 = dq1 * t826 + dq2 * t830 + dq3 * (-0.5 * t736 - 0.5 * t737 - 0.5 * t738)
-        + dq5 * t834 + dq6 * t835;
-    let t837 = 0.5 * t689 + 0.5 * t690 - 0.5 * t691 + 0.5 * t692 + 0.5 * t694
-        + 0.5 * t695 - 0.5 * t696 + 0.5 * t697 + 0.5 * t698 - 0.5 * t699 + t753
-        + 0.5 * t754;
-    let t838 = 0.5 * t701 - 0.5 * t702 + 0.5 * t703 - 0.5 * t704 - 0.5 * t705
-        + 0.5 * t755;
-    let t839 = dq5 * t837 + dq6 * t838;
-    let t840 = 0.5 * t325 + 0.5 * t326 - 0.5 * t588 + 0.5 * t589 - 0.5 * t729
-        + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 + 0.5 * t756 + 0.5 * t757 - 0.5 * t758
-        + 0.5 * t759 - 0.5 * t760 + 0.5 * t761 + 0.5 * t762;
-    let t841 = dq1 * t827 + dq2 * t831 + dq3 * t834 + dq4 * t837
-        + dq5
-            * (t575 - t576 + t725 - t726 + t727 - p.m5 * p.c5x * p.c5z * t6
-                + p.m6 * (t281 * t651 + t284 * t652 + t285 * t653)) + dq6 * t840;
-    let t842 = dq1 * t828 + dq2 * t832 + dq3 * t835 + dq4 * t838 + dq5 * t840
-        + dq6
-            * (p.o5x * p.m6 * p.c6y * t9 - t603 - t604 + p.o5x * p.m6 * p.c6z * t8
-                + p.o6x * p.m6 * p.c6y * t6 * t9 + p.o6x * p.m6 * p.c6z * t6 * t8
-                + p.m6 * p.c6x * p.c6y * t6 * t9 + p.m6 * p.c6x * p.c6z * t6 * t8);
-    let t843 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 - 0.5 * t568 - 0.5 * t569
-        - 0.5 * t571 - 0.5 * t572 - 0.5 * t574 - 0.5 * t577 - 0.5 * t586 - 0.5 * t587
-        - 0.5 * t591 - 0.5 * t592 - 0.5 * t594 - 0.5 * t595 - 0.5 * t597 + 0.5 * t658
-        + 0.5 * t659 + 0.5 * t660 + 0.5 * t661 + 0.5 * t662;
-    let t844 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 - 0.5 * t569 - 0.5 * t571
-        - 0.5 * t572 - 0.5 * t574 - 0.5 * t577 - 0.5 * t587 - 0.5 * t591 - 0.5 * t592
-        - 0.5 * t594 - 0.5 * t595 - 0.5 * t597 - 0.5 * t627 - 0.5 * t639 + 0.5 * t660
-        + 0.5 * t661 + 0.5 * t662 + 0.5 * t663 + 0.5 * t664;
-    let t845 = 0.5 * t389 + 0.5 * t390 + 0.5 * t391 - 0.5 * t569 - 0.5 * t571
-        - 0.5 * t572 - 0.5 * t574 - 0.5 * t577 - 0.5 * t587 - 0.5 * t591 - 0.5 * t592
-        - 0.5 * t594 - 0.5 * t595 - 0.5 * t597 - 0.5 * t650 - 0.5 * t654 + 0.5 * t660
-        + 0.5 * t661 + 0.5 * t662 + 0.5 * t665 + 0.5 * t666;
-    let t846 = 0.5 * t668 - 0.5 * t496 - 0.5 * t497 - 0.5 * t498 + 0.5 * t669
-        + 0.5 * t670 + 0.5 * t672 + 0.5 * t673 + 0.5 * t675 - 0.5 * t679;
-    let t847 = dq1
-        * (-0.5 * t471 - 0.5 * t472 - 0.5 * t473 - 0.5 * t474 - 0.5 * t475 - 0.5 * t478
-            - 0.5 * t494 - 0.5 * t495 - 0.5 * t499 - 0.5 * t500 - 0.5 * t501 - 0.5 * t502
-            - 0.5 * t503) + dq2 * t843 + dq3 * t844 + dq4 * t845 + dq6 * t846;
-    let t848 = 0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
-        - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699 - 0.5 * t710
-        - 0.5 * t711 + 0.5 * t721 + 0.5 * t722;
-    let t849 = 0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
-        - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699 - 0.5 * t718
-        - 0.5 * t719 + 0.5 * t723 + 0.5 * t724;
-    let t850 = 0.5 * t325 - 0.5 * t326 + 0.5 * t588 - 0.5 * t589 + 0.5 * t728
-        - 0.5 * t729 + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 - 0.5 * t735;
-    let t851 = dq1 * t843
-        + dq2
-            * (0.5 * t691 - 0.5 * t688 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692
-                - 0.5 * t693 - 0.5 * t694 - 0.5 * t695 + 0.5 * t696 - 0.5 * t697
-                - 0.5 * t698 + 0.5 * t699) + dq3 * t848 + dq4 * t849 + dq6 * t850;
-    let t852 = 0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
-        - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699 - 0.5 * t743
-        - 0.5 * t744 + 0.5 * t747 + 0.5 * t748;
-    let t853 = 0.5 * t325 - 0.5 * t326 + 0.5 * t588 - 0.5 * t589 - 0.5 * t729
-        + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 + 0.5 * t750 - 0.5 * t752;
-    let t854 = dq1 * t844 + dq2 * t848
-        + dq3
-            * (0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
-                - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699
-                - 0.5 * t739 - 0.5 * t740) + dq4 * t852 + dq6 * t853;
-    let t855 = 0.5 * t325 - 0.5 * t326 + 0.5 * t588 - 0.5 * t589 - 0.5 * t729
-        + 0.5 * t730 - 0.5 * t731 - 0.5 * t732 + 0.5 * t756 - 0.5 * t757 + 0.5 * t758
-        - 0.5 * t759 + 0.5 * t760 - 0.5 * t761 - 0.5 * t762;
-    let t856 = dq1 * t845 + dq2 * t849 + dq3 * t852
-        + dq4
-            * (0.5 * t691 - 0.5 * t689 - 0.5 * t690 - 0.5 * t692 - 0.5 * t694
-                - 0.5 * t695 + 0.5 * t696 - 0.5 * t697 - 0.5 * t698 + 0.5 * t699 - t753
-                - 0.5 * t754) + dq6 * t855;
-    let t857 = 0.5 * t763 + 0.5 * t764;
-    let t858 = dq1 * t846 + dq2 * t850 + dq3 * t853 + dq4 * t855 + dq5 * t857
-        + dq6
-            * (t320 - t321 - p.o6x * p.m6 * p.c6y * t8 + p.o6x * p.m6 * p.c6z * t9
-                - p.m6 * p.c6x * p.c6y * t8 + p.m6 * p.c6x * p.c6z * t9);
-    let t859 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 - 0.5 * t602 - 0.5 * t606
-        - 0.5 * t607 - 0.5 * t609 - 0.5 * t610 - 0.5 * t612 + 0.5 * t676;
-    let t860 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 - 0.5 * t606 - 0.5 * t607
-        - 0.5 * t609 - 0.5 * t610 - 0.5 * t612 - 0.5 * t644 + 0.5 * t677;
-    let t861 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 - 0.5 * t606 - 0.5 * t607
-        - 0.5 * t609 - 0.5 * t610 - 0.5 * t612 - 0.5 * t657 + 0.5 * t678;
-    let t862 = 0.5 * t496 + 0.5 * t497 + 0.5 * t498 - 0.5 * t668 - 0.5 * t669
-        - 0.5 * t670 - 0.5 * t672 - 0.5 * t673 - 0.5 * t675 + 0.5 * t679;
-    let t863 = dq1
-        * (-0.5 * t509 - 0.5 * t512 - 0.5 * t513 - 0.5 * t514 - 0.5 * t515 - 0.5 * t516)
-        + dq2 * t859 + dq3 * t860 + dq4 * t861 + dq5 * t862;
-    let t864 = 0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
-        - 0.5 * t713 + 0.5 * t733;
-    let t865 = 0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
-        - 0.5 * t720 + 0.5 * t734;
-    let t866 = 0.5 * t326 - 0.5 * t325 - 0.5 * t588 + 0.5 * t589 - 0.5 * t728
-        + 0.5 * t729 - 0.5 * t730 + 0.5 * t731 + 0.5 * t732 + 0.5 * t735;
-    let t867 = dq1 * t859
-        + dq2
-            * (0.5 * t702 - 0.5 * t700 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704
-                + 0.5 * t705) + dq3 * t864 + dq4 * t865 + dq5 * t866;
-    let t868 = 0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
-        - 0.5 * t746 + 0.5 * t751;
-    let t869 = 0.5 * t326 - 0.5 * t325 - 0.5 * t588 + 0.5 * t589 + 0.5 * t729
-        - 0.5 * t730 + 0.5 * t731 + 0.5 * t732 - 0.5 * t750 + 0.5 * t752;
-    let t870 = dq1 * t860 + dq2 * t864
-        + dq3
-            * (0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
-                - 0.5 * t742) + dq4 * t868 + dq5 * t869;
-    let t871 = 0.5 * t326 - 0.5 * t325 - 0.5 * t588 + 0.5 * t589 + 0.5 * t729
-        - 0.5 * t730 + 0.5 * t731 + 0.5 * t732 - 0.5 * t756 + 0.5 * t757 - 0.5 * t758
-        + 0.5 * t759 - 0.5 * t760 + 0.5 * t761 + 0.5 * t762;
-    let t872 = dq1 * t861 + dq2 * t865 + dq3 * t868
-        + dq4
-            * (0.5 * t702 - 0.5 * t701 - 0.5 * t703 + 0.5 * t704 + 0.5 * t705
-                - 0.5 * t755) + dq5 * t871;
-    let t873 = dq1 * t862 + dq2 * t866 + dq3 * t869 + dq4 * t871
-        + dq5 * (-0.5 * t763 - 0.5 * t764);
-    let t874 = p.i1zz + p.m1 * (p.c1y * p.c1y + p.c1x * p.c1x)
-        + p.m2 * (p.c2y * p.c2y * t0 * t0 + t133 * t133 + p.c2y * p.c2y * t1 * t1)
-        - t1 * t135 + t0 * t137 + p.m3 * (t138 * t138 + t139 * t139 + t142 * t142)
-        + t14 * t145 + t12 * t149 + p.m4 * (t154 * t154 + t155 * t155 + t160 * t160)
-        + t33 * t177 + t22 * t181 + p.m5 * (t187 * t187 + t188 * t188 + t189 * t189)
-        + t66 * t215 + t67 * t216 + t22 * t220
-        + p.m6 * (t242 * t242 + t244 * t244 + t245 * t245) + t66 * t289 + t126 * t291
-        + t127 * t292;
-    let t875 = 1.0 / t874;
-    let t876 = (p.i2yz * t0 - p.i2xy * t1
-        + p.m2 * (p.c2x * p.c2y * t1 - p.c2y * p.c2z * t0) + t146 + t147
-        + p.m3 * (t138 * t143 + t142 * t144) + t178 + t179
-        + p.m4 * (t154 * t171 + t160 * t172)
-        + p.m5 * (t187 * t203 + t188 * t207 + t189 * t209) + t228 + t229 + t230
-        + p.m6 * (t242 * t252 + t244 * t254 + t245 * t256) + t308 + t309 + t310) * t875;
-    let t877 = (t146 + t147 + p.m3 * (p.c3z * t138 - p.c3x * t142) + t178 + t179
-        + p.m4 * (t154 * t175 + t160 * t176) + t228 + t229 + t230
-        + p.m5 * (t187 * t210 + t188 * t211 + t189 * t212) + t308 + t309 + t310
-        + p.m6 * (t242 * t259 + t244 * t268 + t245 * t277)) * t875;
-    let t878 = (t178 + t179 + p.m4 * (p.c4z * t154 - p.c4x * t160) + t228 + t229 + t230
-        + p.m5 * (p.c5z * t6 * t187 - p.c5z * t7 * t188 + t189 * t213) + t308 + t309
-        + t310 + p.m6 * (t242 * t278 + t244 * t279 + t245 * t280)) * t875;
-    let t879 = (t217 + t218 + t219 + p.m5 * p.c5x * t188
-        + p.m6 * (t242 * t281 + t244 * t284 + t245 * t285) + t66 * t303 + t126 * t305
-        + t127 * t307) * t875;
-    let t880 = (t286 + t287 + t288 + p.m6 * (p.c6y * t245 - p.c6z * t244)) * t875;
-    let t881 = p.i2yy + p.i3yy + p.i4yy + p.m2 * (p.c2z * p.c2z + p.c2x * p.c2x)
-        + p.m3 * (t143 * t143 + t144 * t144) + p.m4 * (t171 * t171 + t172 * t172)
-        + p.m5 * (t203 * t203 + t207 * t207 + t209 * t209) + t231 + t232
-        + p.m6 * (t252 * t252 + t254 * t254 + t256 * t256) + t311 + t312 - t313
-        - t874 * t876 * t876;
-    let t882 = 1.0 / t881;
-    let t883 = t882
-        * (p.i3yy + p.i4yy + p.m3 * (p.c3z * t143 - p.c3x * t144)
-            + p.m4 * (t171 * t175 + t172 * t176) + t231 + t232
-            + p.m5 * (t203 * t210 + t207 * t211 + t209 * t212) + t311 + t312 - t313
-            + p.m6 * (t252 * t259 + t254 * t268 + t256 * t277) - t874 * t876 * t877);
-    let t884 = t882
-        * (p.i4yy + p.m4 * (p.c4z * t171 - p.c4x * t172) + t231 + t232
-            + p.m5 * (p.c5z * t6 * t203 - p.c5z * t7 * t207 + t209 * t213) + t311 + t312
-            - t313 + p.m6 * (t252 * t278 + t254 * t279 + t256 * t280)
-            - t874 * t876 * t878);
-    let t885 = t882
-        * (t225 + t226 + p.m5 * p.c5x * t207
-            + p.m6 * (t252 * t281 + t254 * t284 + t256 * t285) + t314 + t315 - t316
-            - t874 * t876 * t879);
-    let t886 = t882
-        * (t293 + t294 - t295 + p.m6 * (p.c6y * t256 - p.c6z * t254)
-            - t874 * t876 * t880);
-    let t887 = p.i3yy + p.i4yy + p.m3 * (p.c3z * p.c3z + p.c3x * p.c3x)
-        + p.m4 * (t175 * t175 + t176 * t176) + t231 + t232
-        + p.m5 * (t210 * t210 + t211 * t211 + t212 * t212) + t311 + t312 - t313
-        + p.m6 * (t259 * t259 + t268 * t268 + t277 * t277) - t874 * t877 * t877
-        - t881 * t883 * t883;
-    let t888 = 1.0 / t887;
-    let t889 = t888
-        * (p.i4yy + p.m4 * (p.c4z * t175 - p.c4x * t176) + t231 + t232
-            + p.m5 * (p.c5z * t6 * t210 - p.c5z * t7 * t211 + t212 * t213) + t311 + t312
-            - t313 + p.m6 * (t259 * t278 + t268 * t279 + t277 * t280)
-            - t874 * t877 * t878 - t881 * t883 * t884);
-    let t890 = t888
-        * (t225 + t226 + p.m5 * p.c5x * t211 + t314 + t315 - t316
-            + p.m6 * (t259 * t281 + t268 * t284 + t277 * t285) - t874 * t877 * t879
-            - t881 * t883 * t885);
-    let t891 = t888
-        * (t293 + t294 - t295 + p.m6 * (p.c6y * t277 - p.c6z * t268) - t874 * t877 * t880
-            - t881 * t883 * t886);
-    let t892 = p.i4yy + p.m4 * (p.c4z * p.c4z + p.c4x * p.c4x) + t231 + t232
-        + p.m5 * (p.c5z * p.c5z * t6 * t6 + p.c5z * p.c5z * t7 * t7 + t213 * t213) + t311
-        + t312 - t313 + p.m6 * (t278 * t278 + t279 * t279 + t280 * t280)
-        - t874 * t878 * t878 - t881 * t884 * t884 - t887 * t889 * t889;
-    let t893 = 1.0 / t892;
-    let t894 = t893
-        * (t225 + t226 - p.m5 * p.c5x * p.c5z * t7 + t314 + t315 - t316
-            + p.m6 * (t278 * t281 + t279 * t284 + t280 * t285) - t874 * t878 * t879
-            - t881 * t884 * t885 - t887 * t889 * t890);
-    let t895 = t893
-        * (t293 + t294 - t295 - p.o5x * p.m6 * p.c6y * t8 + p.o5x * p.m6 * p.c6z * t9
-            - p.o6x * p.m6 * p.c6y * t6 * t8 + p.o6x * p.m6 * p.c6z * t6 * t9
-            - p.m6 * p.c6x * p.c6y * t6 * t8 + p.m6 * p.c6x * p.c6z * t6 * t9
-            + p.m6 * p.c6y * p.c6y * t7 + p.m6 * p.c6z * p.c6z * t7 - t874 * t878 * t880
-            - t881 * t884 * t886 - t887 * t889 * t891);
-    let t896 = p.i5zz + p.i6zz + p.m5 * p.c5x * p.c5x + t9 * t327
-        + p.m6 * (t318 + p.c6x * p.c6x + p.o6x * (p.o6x + 2.0 * p.c6x))
-        - t874 * t879 * t879 - t881 * t885 * t885 - t887 * t890 * t890
-        - t892 * t894 * t894;
-    let t897 = 1.0 / t896;
-    let t898 = t897
-        * (t301 + t302 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
-            - p.m6 * p.c6x * p.c6y * t9 - p.m6 * p.c6x * p.c6z * t8 - t874 * t879 * t880
-            - t881 * t885 * t886 - t887 * t890 * t891 - t892 * t894 * t895);
-    let t899 = 1.0
-        / (p.i6xx + p.m6 * (t317 + t318) - t874 * t880 * t880 - t881 * t886 * t886
-            - t887 * t891 * t891 - t892 * t895 * t895 - t896 * t898 * t898);
-    let t900 = 1.0 / p.r_weight[0];
-    let t901 = 1.0 / p.r_weight[1];
-    let t902 = 1.0 / p.r_weight[2];
-    let t903 = 1.0 / p.r_weight[3];
-    let t904 = 1.0 / p.r_weight[4];
-    let t905 = 1.0 / p.r_weight[5];
-    let t906 = s1_8 - s1_7 * t876;
-    let t907 = s1_9 - s1_7 * t877 - t883 * t906;
-    let t908 = s1_10 - s1_7 * t878 - t884 * t906 - t889 * t907;
-    let t909 = s1_11 - s1_7 * t879 - t885 * t906 - t890 * t907 - t894 * t908;
-    let t910 = t899
-        * (s1_12 - s1_7 * t880 - t886 * t906 - t891 * t907 - t895 * t908 - t898 * t909);
-    let t911 = t897 * t909 - t898 * t910;
-    let t912 = t893 * t908 - t894 * t911 - t895 * t910;
-    let t913 = t888 * t907 - t889 * t912 - t890 * t911 - t891 * t910;
-    let t914 = t882 * t906 - t883 * t913 - t884 * t912 - t885 * t911 - t886 * t910;
-    let t915 = s1_7 * t875 - t876 * t914 - t877 * t913 - t878 * t912 - t879 * t911
-        - t880 * t910;
-    let t916 = s2_8 - s2_7 * t876;
-    let t917 = s2_9 - s2_7 * t877 - t883 * t916;
-    let t918 = s2_10 - s2_7 * t878 - t884 * t916 - t889 * t917;
-    let t919 = s2_11 - s2_7 * t879 - t885 * t916 - t890 * t917 - t894 * t918;
-    let t920 = t899
-        * (s2_12 - s2_7 * t880 - t886 * t916 - t891 * t917 - t895 * t918 - t898 * t919);
-    let t921 = t897 * t919 - t898 * t920;
-    let t922 = t893 * t918 - t894 * t921 - t895 * t920;
-    let t923 = t888 * t917 - t889 * t922 - t890 * t921 - t891 * t920;
-    let t924 = t882 * t916 - t883 * t923 - t884 * t922 - t885 * t921 - t886 * t920;
-    let t925 = s2_7 * t875 - t876 * t924 - t877 * t923 - t878 * t922 - t879 * t921
-        - t880 * t920;
-    let t926 = s3_8 - s3_7 * t876;
-    let t927 = s3_9 - s3_7 * t877 - t883 * t926;
-    let t928 = s3_10 - s3_7 * t878 - t884 * t926 - t889 * t927;
-    let t929 = s3_11 - s3_7 * t879 - t885 * t926 - t890 * t927 - t894 * t928;
-    let t930 = t899
-        * (s3_12 - s3_7 * t880 - t886 * t926 - t891 * t927 - t895 * t928 - t898 * t929);
-    let t931 = t897 * t929 - t898 * t930;
-    let t932 = t893 * t928 - t894 * t931 - t895 * t930;
-    let t933 = t888 * t927 - t889 * t932 - t890 * t931 - t891 * t930;
-    let t934 = t882 * t926 - t883 * t933 - t884 * t932 - t885 * t931 - t886 * t930;
-    let t935 = s3_7 * t875 - t876 * t934 - t877 * t933 - t878 * t932 - t879 * t931
-        - t880 * t930;
-    let t936 = s4_8 - s4_7 * t876;
-    let t937 = s4_9 - s4_7 * t877 - t883 * t936;
-    let t938 = s4_10 - s4_7 * t878 - t884 * t936 - t889 * t937;
-    let t939 = s4_11 - s4_7 * t879 - t885 * t936 - t890 * t937 - t894 * t938;
-    let t940 = t899
-        * (s4_12 - s4_7 * t880 - t886 * t936 - t891 * t937 - t895 * t938 - t898 * t939);
-    let t941 = t897 * t939 - t898 * t940;
-    let t942 = t893 * t938 - t894 * t941 - t895 * t940;
-    let t943 = t888 * t937 - t889 * t942 - t890 * t941 - t891 * t940;
-    let t944 = t882 * t936 - t883 * t943 - t884 * t942 - t885 * t941 - t886 * t940;
-    let t945 = s4_7 * t875 - t876 * t944 - t877 * t943 - t878 * t942 - t879 * t941
-        - t880 * t940;
-    let t946 = s5_8 - s5_7 * t876;
-    let t947 = s5_9 - s5_7 * t877 - t883 * t946;
-    let t948 = s5_10 - s5_7 * t878 - t884 * t946 - t889 * t947;
-    let t949 = s5_11 - s5_7 * t879 - t885 * t946 - t890 * t947 - t894 * t948;
-    let t950 = t899
-        * (s5_12 - s5_7 * t880 - t886 * t946 - t891 * t947 - t895 * t948 - t898 * t949);
-    let t951 = t897 * t949 - t898 * t950;
-    let t952 = t893 * t948 - t894 * t951 - t895 * t950;
-    let t953 = t888 * t947 - t889 * t952 - t890 * t951 - t891 * t950;
-    let t954 = t882 * t946 - t883 * t953 - t884 * t952 - t885 * t951 - t886 * t950;
-    let t955 = s5_7 * t875 - t876 * t954 - t877 * t953 - t878 * t952 - t879 * t951
-        - t880 * t950;
-    let t956 = s6_8 - s6_7 * t876;
-    let t957 = s6_9 - s6_7 * t877 - t883 * t956;
-    let t958 = s6_10 - s6_7 * t878 - t884 * t956 - t889 * t957;
-    let t959 = s6_11 - s6_7 * t879 - t885 * t956 - t890 * t957 - t894 * t958;
-    let t960 = t899
-        * (s6_12 - s6_7 * t880 - t886 * t956 - t891 * t957 - t895 * t958 - t898 * t959);
-    let t961 = t897 * t959 - t898 * t960;
-    let t962 = t893 * t958 - t894 * t961 - t895 * t960;
-    let t963 = t888 * t957 - t889 * t962 - t890 * t961 - t891 * t960;
-    let t964 = t882 * t956 - t883 * t963 - t884 * t962 - t885 * t961 - t886 * t960;
-    let t965 = s6_7 * t875 - t876 * t964 - t877 * t963 - t878 * t962 - t879 * t961
-        - t880 * t960;
-    let t966 = s7_8 - s7_7 * t876;
-    let t967 = s7_9 - s7_7 * t877 - t883 * t966;
-    let t968 = s7_10 - s7_7 * t878 - t884 * t966 - t889 * t967;
-    let t969 = s7_11 - s7_7 * t879 - t885 * t966 - t890 * t967 - t894 * t968;
-    let t970 = t899
-        * (s7_12 - s7_7 * t880 - t886 * t966 - t891 * t967 - t895 * t968 - t898 * t969);
-    let t971 = t897 * t969 - t898 * t970;
-    let t972 = t893 * t968 - t894 * t971 - t895 * t970;
-    let t973 = t888 * t967 - t889 * t972 - t890 * t971 - t891 * t970;
-    let t974 = t882 * t966 - t883 * t973 - t884 * t972 - t885 * t971 - t886 * t970;
-    let t975 = s7_7 * t875 - t876 * t974 - t877 * t973 - t878 * t972 - t879 * t971
-        - t880 * t970;
-    let t976 = s8_8 - s7_8 * t876;
-    let t977 = s8_9 - s7_8 * t877 - t883 * t976;
-    let t978 = s8_10 - s7_8 * t878 - t884 * t976 - t889 * t977;
-    let t979 = s8_11 - s7_8 * t879 - t885 * t976 - t890 * t977 - t894 * t978;
-    let t980 = t899
-        * (s8_12 - s7_8 * t880 - t886 * t976 - t891 * t977 - t895 * t978 - t898 * t979);
-    let t981 = t897 * t979 - t898 * t980;
-    let t982 = t893 * t978 - t894 * t981 - t895 * t980;
-    let t983 = t888 * t977 - t889 * t982 - t890 * t981 - t891 * t980;
-    let t984 = t882 * t976 - t883 * t983 - t884 * t982 - t885 * t981 - t886 * t980;
-    let t985 = s7_8 * t875 - t876 * t984 - t877 * t983 - t878 * t982 - t879 * t981
-        - t880 * t980;
-    let t986 = s8_9 - s7_9 * t876;
-    let t987 = s9_9 - s7_9 * t877 - t883 * t986;
-    let t988 = s9_10 - s7_9 * t878 - t884 * t986 - t889 * t987;
-    let t989 = s9_11 - s7_9 * t879 - t885 * t986 - t890 * t987 - t894 * t988;
-    let t990 = t899
-        * (s9_12 - s7_9 * t880 - t886 * t986 - t891 * t987 - t895 * t988 - t898 * t989);
-    let t991 = t897 * t989 - t898 * t990;
-    let t992 = t893 * t988 - t894 * t991 - t895 * t990;
-    let t993 = t888 * t987 - t889 * t992 - t890 * t991 - t891 * t990;
-    let t994 = t882 * t986 - t883 * t993 - t884 * t992 - t885 * t991 - t886 * t990;
-    let t995 = s7_9 * t875 - t876 * t994 - t877 * t993 - t878 * t992 - t879 * t991
-        - t880 * t990;
-    let t996 = s8_10 - s7_10 * t876;
-    let t997 = s9_10 - s7_10 * t877 - t883 * t996;
-    let t998 = s10_10 - s7_10 * t878 - t884 * t996 - t889 * t997;
-    let t999 = s10_11 - s7_10 * t879 - t885 * t996 - t890 * t997 - t894 * t998;
-    let t1000 = t899
-        * (s10_12 - s7_10 * t880 - t886 * t996 - t891 * t997 - t895 * t998
-            - t898 * t999);
-    let t1001 = t897 * t999 - t898 * t1000;
-    let t1002 = t893 * t998 - t894 * t1001 - t895 * t1000;
-    let t1003 = t888 * t997 - t889 * t1002 - t890 * t1001 - t891 * t1000;
-    let t1004 = t882 * t996 - t883 * t1003 - t884 * t1002 - t885 * t1001 - t886 * t1000;
-    let t1005 = s7_10 * t875 - t876 * t1004 - t877 * t1003 - t878 * t1002 - t879 * t1001
-        - t880 * t1000;
-    let t1006 = s8_11 - s7_11 * t876;
-    let t1007 = s9_11 - s7_11 * t877 - t883 * t1006;
-    let t1008 = s10_11 - s7_11 * t878 - t884 * t1006 - t889 * t1007;
-    let t1009 = s11_11 - s7_11 * t879 - t885 * t1006 - t890 * t1007 - t894 * t1008;
-    let t1010 = t899
-        * (s11_12 - s7_11 * t880 - t886 * t1006 - t891 * t1007 - t895 * t1008
-            - t898 * t1009);
-    let t1011 = t897 * t1009 - t898 * t1010;
-    let t1012 = t893 * t1008 - t894 * t1011 - t895 * t1010;
-    let t1013 = t888 * t1007 - t889 * t1012 - t890 * t1011 - t891 * t1010;
-    let t1014 = t882 * t1006 - t883 * t1013 - t884 * t1012 - t885 * t1011 - t886 * t1010;
-    let t1015 = s7_11 * t875 - t876 * t1014 - t877 * t1013 - t878 * t1012 - t879 * t1011
-        - t880 * t1010;
-    let t1016 = s8_12 - s7_12 * t876;
-    let t1017 = s9_12 - s7_12 * t877 - t883 * t1016;
-    let t1018 = s10_12 - s7_12 * t878 - t884 * t1016 - t889 * t1017;
-    let t1019 = s11_12 - s7_12 * t879 - t885 * t1016 - t890 * t1017 - t894 * t1018;
-    let t1020 = t899
-        * (s12_12 - s7_12 * t880 - t886 * t1016 - t891 * t1017 - t895 * t1018
-            - t898 * t1019);
-    let t1021 = t897 * t1019 - t898 * t1020;
-    let t1022 = t893 * t1018 - t894 * t1021 - t895 * t1020;
-    let t1023 = t888 * t1017 - t889 * t1022 - t890 * t1021 - t891 * t1020;
-    let t1024 = t882 * t1016 - t883 * t1023 - t884 * t1022 - t885 * t1021 - t886 * t1020;
-    let t1025 = s7_12 * t875 - t876 * t1024 - t877 * t1023 - t878 * t1022 - t879 * t1021
-        - t880 * t1020;
+    let t0 = q1.sin();
+    let t1 = q2.cos();
+    let t2 = q2.sin();
+    let t3 = q3.cos();
+    let t4 = q3.sin();
+    let t5 = q4.cos();
+    let t6 = q4.sin();
+    let t7 = q5.cos();
+    let t8 = q5.sin();
+    let t9 = q6.cos();
+    let t10 = q6.sin();
+    let t11 = p.c6z * p.c6z;
+    let t12 = p.c6y * p.c6y;
+    let t13 = q1.cos();
+    let t14 = -t0;
+    let t15 = t0;
+    let t16 = t1 * t13;
+    let t17 = t2 * t13;
+    let t18 = t1 * t15;
+    let t19 = t2 * t15;
+    let t20 = -t2;
+    let t21 = t1;
+    let t22 = p.o1z + p.o2z;
+    let t23 = t3 * t16 - t4 * t17;
+    let t24 = t4 * t16 + t3 * t17;
+    let t25 = p.o3x * t16;
+    let t26 = t3 * t18 - t4 * t19;
+    let t27 = t4 * t18 + t3 * t19;
+    let t28 = p.o3x * t18;
+    let t29 = t3 * t20 - t4 * t21;
+    let t30 = t4 * t20 + t3 * t21;
+    let t31 = t22 + p.o3x * t20;
+    let t32 = t5 * t23 - t6 * t24;
+    let t33 = t6 * t23 + t5 * t24;
+    let t34 = t25 + p.o4x * t23 + p.o4z * t24;
+    let t35 = t5 * t26 - t6 * t27;
+    let t36 = t6 * t26 + t5 * t27;
+    let t37 = t28 + p.o4x * t26 + p.o4z * t27;
+    let t38 = t5 * t29 - t6 * t30;
+    let t39 = t6 * t29 + t5 * t30;
+    let t40 = t31 + p.o4x * t29 + p.o4z * t30;
+    let t41 = t7 * t32 + t8 * t14;
+    let t42 = t7 * t14 - t8 * t32;
+    let t43 = t34 + p.o5x * t32;
+    let t44 = t7 * t35 + t8 * t13;
+    let t45 = t7 * t13 - t8 * t35;
+    let t46 = t37 + p.o5x * t35;
+    let t47 = t7 * t38;
+    let t48 = -t8 * t38;
+    let t49 = t40 + p.o5x * t38;
+    let t50 = t9 * t42 + t10 * t33;
+    let t51 = t9 * t33 - t10 * t42;
+    let t52 = t43 + p.o6x * t41;
+    let t53 = t9 * t45 + t10 * t36;
+    let t54 = t9 * t36 - t10 * t45;
+    let t55 = t46 + p.o6x * t44;
+    let t56 = t9 * t48 + t10 * t39;
+    let t57 = t9 * t39 - t10 * t48;
+    let t58 = t49 + p.o6x * t47;
+    let t59 = p.i6yy - p.i6zz + p.m6 * (t11 - t12);
+    let t60 = p.i6yz - p.m6 * p.c6y * p.c6z;
+    let t61 = 0.5 * t9 * (t10 * t59 + 2.0 * t9 * t60)
+        + 0.5 * t10 * (t9 * t59 - 2.0 * t10 * t60);
+    let t62 = p.c1x * t13 + p.c1y * t14;
+    let t63 = p.c1x * t15 + p.c1y * t13;
+    let t64 = p.o1z + p.c1z;
+    let t65 = -t13 * t22;
+    let t66 = t14 * t22;
+    let t67 = dq2 * t14;
+    let t68 = dq2 * t13;
+    let t69 = dq2 * t65;
+    let t70 = dq2 * t66;
+    let t71 = -dq1 * t13;
+    let t72 = dq1 * t14;
+    let t73 = t13 * t67 - t14 * t68;
+    let t74 = -dq1 * t66;
+    let t75 = dq1 * t65;
+    let t76 = t66 * t67 - t65 * t68 + t13 * t69 - t14 * t70;
+    let t77 = p.c2x * t16 + p.c2y * t14 + p.c2z * t17;
+    let t78 = p.c2x * t18 + p.c2y * t13 + p.c2z * t19;
+    let t79 = t22 + p.c2x * t20 + p.c2z * t21;
+    let t80 = p.i2xx * t16 + p.i2xy * t14 + p.i2xz * t17;
+    let t81 = p.i2xy * t16 + p.i2yy * t14 + p.i2yz * t17;
+    let t82 = p.i2xz * t16 + p.i2yz * t14 + p.i2zz * t17;
+    let t83 = p.i2xx * t18 + p.i2xy * t13 + p.i2xz * t19;
+    let t84 = p.i2xz * t18 + p.i2yz * t13 + p.i2zz * t19;
+    let t85 = t16 * t80 + t14 * t81 + t17 * t82;
+    let t86 = t18 * t80 + t13 * t81 + t19 * t82;
+    let t87 = t20 * t80 + t21 * t82;
+    let t88 = t18 * t83 + t13 * (p.i2xy * t18 + p.i2yy * t13 + p.i2yz * t19) + t19 * t84;
+    let t89 = t20 * t83 + t21 * t84;
+    let t90 = t20 * (p.i2xx * t20 + p.i2xz * t21) + t21 * (p.i2xz * t20 + p.i2zz * t21);
+    let t91 = p.m2 * t77;
+    let t92 = p.m2 * t78;
+    let t93 = p.m2 * t79;
+    let t94 = p.m2 * (t77 * t77 + t78 * t78 + t79 * t79);
+    let t95 = t85 - t77 * t91 + t94;
+    let t96 = t86 - t78 * t91;
+    let t97 = t87 - t79 * t91;
+    let t98 = t88 + t94 - t78 * t92;
+    let t99 = t89 - t79 * t92;
+    let t100 = t90 + t94 - t79 * t93;
+    let t101 = t69 + t68 * t79 - dq1 * t78;
+    let t102 = t70 + dq1 * t77 - t67 * t79;
+    let t103 = t67 * t78 - t68 * t77;
+    let t104 = t68 * t87;
+    let t105 = dq1 * t86;
+    let t106 = t67 * t89;
+    let t107 = p.m2 * t101;
+    let t108 = p.m2 * t102;
+    let t109 = p.m2 * t103;
+    let t110 = p.m2 * (t77 * t101 + t78 * t102 + t79 * t103);
+    let t111 = -t13 * t31;
+    let t112 = t14 * t31;
+    let t113 = t13 * t25 - t14 * t28;
+    let t114 = t67 + dq3 * t14;
+    let t115 = t68 + dq3 * t13;
+    let t116 = t69 + dq3 * t111;
+    let t117 = t70 + dq3 * t112;
+    let t118 = dq3 * t113;
+    let t119 = t13 * t114 - t14 * t115;
+    let t120 = t113 * t115 - dq1 * t112 - t13 * t118;
+    let t121 = dq1 * t111 - t113 * t114 + t14 * t118;
+    let t122 = t112 * t114 - t111 * t115 + t13 * t116 - t14 * t117;
+    let t123 = t25 + p.c3x * t23 + p.c3y * t14 + p.c3z * t24;
+    let t124 = t28 + p.c3x * t26 + p.c3y * t13 + p.c3z * t27;
+    let t125 = t31 + p.c3x * t29 + p.c3z * t30;
+    let t126 = p.i3xx * t23 + p.i3xy * t14 + p.i3xz * t24;
+    let t127 = p.i3xy * t23 + p.i3yy * t14 + p.i3yz * t24;
+    let t128 = p.i3xz * t23 + p.i3yz * t14 + p.i3zz * t24;
+    let t129 = p.i3xx * t26 + p.i3xy * t13 + p.i3xz * t27;
+    let t130 = p.i3xz * t26 + p.i3yz * t13 + p.i3zz * t27;
+    let t131 = t23 * t126 + t14 * t127 + t24 * t128;
+    let t132 = t26 * t126 + t13 * t127 + t27 * t128;
+    let t133 = t29 * t126 + t30 * t128;
+    let t134 = t26 * t129 + t13 * (p.i3xy * t26 + p.i3yy * t13 + p.i3yz * t27)
+        + t27 * t130;
+    let t135 = t29 * t129 + t30 * t130;
+    let t136 = t29 * (p.i3xx * t29 + p.i3xz * t30) + t30 * (p.i3xz * t29 + p.i3zz * t30);
+    let t137 = p.m3 * t123;
+    let t138 = p.m3 * t124;
+    let t139 = p.m3 * t125;
+    let t140 = p.m3 * (t123 * t123 + t124 * t124 + t125 * t125);
+    let t141 = t131 - t123 * t137 + t140;
+    let t142 = t132 - t124 * t137;
+    let t143 = t133 - t125 * t137;
+    let t144 = t134 + t140 - t124 * t138;
+    let t145 = t135 - t125 * t138;
+    let t146 = t136 + t140 - t125 * t139;
+    let t147 = t116 + t115 * t125 - dq1 * t124;
+    let t148 = t117 + dq1 * t123 - t114 * t125;
+    let t149 = t118 + t114 * t124 - t115 * t123;
+    let t150 = t115 * t133;
+    let t151 = dq1 * t132;
+    let t152 = t114 * t135;
+    let t153 = p.m3 * t147;
+    let t154 = p.m3 * t148;
+    let t155 = p.m3 * t149;
+    let t156 = p.m3 * (t123 * t147 + t124 * t148 + t125 * t149);
+    let t157 = -t13 * t40;
+    let t158 = t14 * t40;
+    let t159 = t13 * t34 - t14 * t37;
+    let t160 = t114 + dq4 * t14;
+    let t161 = t115 + dq4 * t13;
+    let t162 = t116 + dq4 * t157;
+    let t163 = t117 + dq4 * t158;
+    let t164 = t118 + dq4 * t159;
+    let t165 = t13 * t160 - t14 * t161;
+    let t166 = t159 * t161 - dq1 * t158 - t13 * t164;
+    let t167 = dq1 * t157 - t159 * t160 + t14 * t164;
+    let t168 = t158 * t160 - t157 * t161 + t13 * t162 - t14 * t163;
+    let t169 = t34 + p.c4x * t32 + p.c4y * t14 + p.c4z * t33;
+    let t170 = t37 + p.c4x * t35 + p.c4y * t13 + p.c4z * t36;
+    let t171 = t40 + p.c4x * t38 + p.c4z * t39;
+    let t172 = p.i4xx * t32 + p.i4xy * t14 + p.i4xz * t33;
+    let t173 = p.i4xy * t32 + p.i4yy * t14 + p.i4yz * t33;
+    let t174 = p.i4xz * t32 + p.i4yz * t14 + p.i4zz * t33;
+    let t175 = p.i4xx * t35 + p.i4xy * t13 + p.i4xz * t36;
+    let t176 = p.i4xz * t35 + p.i4yz * t13 + p.i4zz * t36;
+    let t177 = t32 * t172 + t14 * t173 + t33 * t174;
+    let t178 = t35 * t172 + t13 * t173 + t36 * t174;
+    let t179 = t38 * t172 + t39 * t174;
+    let t180 = t35 * t175 + t13 * (p.i4xy * t35 + p.i4yy * t13 + p.i4yz * t36)
+        + t36 * t176;
+    let t181 = t38 * t175 + t39 * t176;
+    let t182 = t38 * (p.i4xx * t38 + p.i4xz * t39) + t39 * (p.i4xz * t38 + p.i4zz * t39);
+    let t183 = p.m4 * t169;
+    let t184 = p.m4 * t170;
+    let t185 = p.m4 * t171;
+    let t186 = p.m4 * (t169 * t169 + t170 * t170 + t171 * t171);
+    let t187 = t177 - t169 * t183 + t186;
+    let t188 = t178 - t170 * t183;
+    let t189 = t179 - t171 * t183;
+    let t190 = t180 + t186 - t170 * t184;
+    let t191 = t181 - t171 * t184;
+    let t192 = t182 + t186 - t171 * t185;
+    let t193 = t162 + t161 * t171 - dq1 * t170;
+    let t194 = t163 + dq1 * t169 - t160 * t171;
+    let t195 = t164 + t160 * t170 - t161 * t169;
+    let t196 = t161 * t179;
+    let t197 = dq1 * t178;
+    let t198 = t160 * t181;
+    let t199 = p.m4 * t193;
+    let t200 = p.m4 * t194;
+    let t201 = p.m4 * t195;
+    let t202 = p.m4 * (t169 * t193 + t170 * t194 + t171 * t195);
+    let t203 = t39 * t46 - t36 * t49;
+    let t204 = t33 * t49 - t39 * t43;
+    let t205 = t36 * t43 - t33 * t46;
+    let t206 = t160 + dq5 * t33;
+    let t207 = t161 + dq5 * t36;
+    let t208 = dq1 + dq5 * t39;
+    let t209 = t162 + dq5 * t203;
+    let t210 = t163 + dq5 * t204;
+    let t211 = t164 + dq5 * t205;
+    let t212 = t39 * t207 - t36 * t208;
+    let t213 = t33 * t208 - t39 * t206;
+    let t214 = t36 * t206 - t33 * t207;
+    let t215 = t205 * t207 - t204 * t208 + t39 * t210 - t36 * t211;
+    let t216 = t203 * t208 - t205 * t206 + t33 * t211 - t39 * t209;
+    let t217 = t204 * t206 - t203 * t207 + t36 * t209 - t33 * t210;
+    let t218 = t43 + p.c5x * t41 + p.c5z * t33;
+    let t219 = t46 + p.c5x * t44 + p.c5z * t36;
+    let t220 = t49 + p.c5x * t47 + p.c5z * t39;
+    let t221 = p.i5xx * t41 + p.i5xy * t42 + p.i5xz * t33;
+    let t222 = p.i5xy * t41 + p.i5yy * t42 + p.i5yz * t33;
+    let t223 = p.i5xz * t41 + p.i5yz * t42 + p.i5zz * t33;
+    let t224 = p.i5xx * t44 + p.i5xy * t45 + p.i5xz * t36;
+    let t225 = p.i5xy * t44 + p.i5yy * t45 + p.i5yz * t36;
+    let t226 = p.i5xz * t44 + p.i5yz * t45 + p.i5zz * t36;
+    let t227 = t41 * t221 + t42 * t222 + t33 * t223;
+    let t228 = t44 * t221 + t45 * t222 + t36 * t223;
+    let t229 = t47 * t221 + t48 * t222 + t39 * t223;
+    let t230 = t44 * t224 + t45 * t225 + t36 * t226;
+    let t231 = t47 * t224 + t48 * t225 + t39 * t226;
+    let t232 = t47 * (p.i5xx * t47 + p.i5xy * t48 + p.i5xz * t39)
+        + t48 * (p.i5xy * t47 + p.i5yy * t48 + p.i5yz * t39)
+        + t39 * (p.i5xz * t47 + p.i5yz * t48 + p.i5zz * t39);
+    let t233 = p.m5 * t218;
+    let t234 = p.m5 * t219;
+    let t235 = p.m5 * t220;
+    let t236 = p.m5 * (t218 * t218 + t219 * t219 + t220 * t220);
+    let t237 = t227 - t218 * t233 + t236;
+    let t238 = t228 - t219 * t233;
+    let t239 = t229 - t220 * t233;
+    let t240 = t230 + t236 - t219 * t234;
+    let t241 = t231 - t220 * t234;
+    let t242 = t232 + t236 - t220 * t235;
+    let t243 = t209 + t207 * t220 - t208 * t219;
+    let t244 = t210 + t208 * t218 - t206 * t220;
+    let t245 = t211 + t206 * t219 - t207 * t218;
+    let t246 = t207 * t229;
+    let t247 = t208 * t228;
+    let t248 = t206 * t231;
+    let t249 = p.m5 * t243;
+    let t250 = p.m5 * t244;
+    let t251 = p.m5 * t245;
+    let t252 = p.m5 * (t218 * t243 + t219 * t244 + t220 * t245);
+    let t253 = t47 * t55 - t44 * t58;
+    let t254 = t41 * t58 - t47 * t52;
+    let t255 = t44 * t52 - t41 * t55;
+    let t256 = t206 + dq6 * t41;
+    let t257 = t207 + dq6 * t44;
+    let t258 = t208 + dq6 * t47;
+    let t259 = t209 + dq6 * t253;
+    let t260 = t210 + dq6 * t254;
+    let t261 = t211 + dq6 * t255;
+    let t262 = t47 * t257 - t44 * t258;
+    let t263 = t41 * t258 - t47 * t256;
+    let t264 = t44 * t256 - t41 * t257;
+    let t265 = t255 * t257 - t254 * t258 + t47 * t260 - t44 * t261;
+    let t266 = t253 * t258 - t255 * t256 + t41 * t261 - t47 * t259;
+    let t267 = t254 * t256 - t253 * t257 + t44 * t259 - t41 * t260;
+    let t268 = t52 + p.c6x * t41 + p.c6y * t50 + p.c6z * t51;
+    let t269 = t55 + p.c6x * t44 + p.c6y * t53 + p.c6z * t54;
+    let t270 = t58 + p.c6x * t47 + p.c6y * t56 + p.c6z * t57;
+    let t271 = p.i6xx * t41 + p.i6xy * t50 + p.i6xz * t51;
+    let t272 = p.i6xy * t41 + p.i6yy * t50 + p.i6yz * t51;
+    let t273 = p.i6xz * t41 + p.i6yz * t50 + p.i6zz * t51;
+    let t274 = p.i6xx * t44 + p.i6xy * t53 + p.i6xz * t54;
+    let t275 = p.i6xy * t44 + p.i6yy * t53 + p.i6yz * t54;
+    let t276 = p.i6xz * t44 + p.i6yz * t53 + p.i6zz * t54;
+    let t277 = t41 * t271 + t50 * t272 + t51 * t273;
+    let t278 = t44 * t271 + t53 * t272 + t54 * t273;
+    let t279 = t47 * t271 + t56 * t272 + t57 * t273;
+    let t280 = t44 * t274 + t53 * t275 + t54 * t276;
+    let t281 = t47 * t274 + t56 * t275 + t57 * t276;
+    let t282 = t47 * (p.i6xx * t47 + p.i6xy * t56 + p.i6xz * t57)
+        + t56 * (p.i6xy * t47 + p.i6yy * t56 + p.i6yz * t57)
+        + t57 * (p.i6xz * t47 + p.i6yz * t56 + p.i6zz * t57);
+    let t283 = p.m6 * t268;
+    let t284 = p.m6 * t269;
+    let t285 = p.m6 * t270;
+    let t286 = p.m6 * (t268 * t268 + t269 * t269 + t270 * t270);
+    let t287 = t277 - t268 * t283 + t286;
+    let t288 = t278 - t269 * t283;
+    let t289 = t279 - t270 * t283;
+    let t290 = t280 + t286 - t269 * t284;
+    let t291 = t281 - t270 * t284;
+    let t292 = t282 + t286 - t270 * t285;
+    let t293 = t259 + t257 * t270 - t258 * t269;
+    let t294 = t260 + t258 * t268 - t256 * t270;
+    let t295 = t261 + t256 * t269 - t257 * t268;
+    let t296 = t257 * t279;
+    let t297 = t258 * t278;
+    let t298 = t256 * t281;
+    let t299 = p.m6 * t293;
+    let t300 = p.m6 * t294;
+    let t301 = p.m6 * t295;
+    let t302 = p.m6 * (t268 * t293 + t269 * t294 + t270 * t295);
+    let t303 = 2.0 * t296 - 2.0 * t297 + 2.0 * t302 - 2.0 * t268 * t299;
+    let t304 = t258 * t277 - t256 * t279 + t257 * t281 - t258 * t280 - t269 * t299
+        - t268 * t300;
+    let t305 = t256 * t278 - t257 * t277 + t257 * t282 - t258 * t281 - t270 * t299
+        - t268 * t301;
+    let t306 = 2.0 * t297 - 2.0 * t298 + 2.0 * t302 - 2.0 * t269 * t300;
+    let t307 = t256 * t280 - t257 * t278 + t258 * t279 - t256 * t282 - t270 * t300
+        - t269 * t301;
+    let t308 = 2.0 * t298 - 2.0 * t296 + 2.0 * t302 - 2.0 * t270 * t301;
+    let t309 = t256 * t287 + t257 * t288 + t258 * t289 + t261 * t284 - t260 * t285;
+    let t310 = t256 * t288 + t257 * t290 + t258 * t291 + t259 * t285 - t261 * t283;
+    let t311 = t256 * t289 + t257 * t291 + t258 * t292 + t260 * t283 - t259 * t284;
+    let t312 = p.m6 * t259 - t258 * t284 + t257 * t285;
+    let t313 = p.m6 * t260 - t256 * t285 + t258 * t283;
+    let t314 = p.m6 * t261 - t257 * t283 + t256 * t284;
+    let t315 = t41 * t287 + t44 * t288 + t47 * t289 + t255 * t284 - t254 * t285;
+    let t316 = t41 * t288 + t44 * t290 + t47 * t291 + t253 * t285 - t255 * t283;
+    let t317 = t41 * t289 + t44 * t291 + t47 * t292 + t254 * t283 - t253 * t284;
+    let t318 = p.m6 * t253 - t47 * t284 + t44 * t285;
+    let t319 = p.m6 * t254 - t41 * t285 + t47 * t283;
+    let t320 = p.m6 * t255 - t44 * t283 + t41 * t284;
+    let t321 = t41 * t303;
+    let t322 = t44 * t304;
+    let t323 = t47 * t305;
+    let t324 = t41 * t304;
+    let t325 = t44 * t306;
+    let t326 = t47 * t307;
+    let t327 = t41 * t305;
+    let t328 = t44 * t307;
+    let t329 = t47 * t308;
+    let t330 = t255 * t300;
+    let t331 = t254 * t301;
+    let t332 = t253 * t301;
+    let t333 = t255 * t299;
+    let t334 = t254 * t299;
+    let t335 = t253 * t300;
+    let t336 = t47 * t300;
+    let t337 = t44 * t301;
+    let t338 = t41 * t301;
+    let t339 = t47 * t299;
+    let t340 = t44 * t299;
+    let t341 = t41 * t300;
+    let t342 = t44 * t311;
+    let t343 = t47 * t310;
+    let t344 = t47 * t309;
+    let t345 = t41 * t311;
+    let t346 = t41 * t310;
+    let t347 = t44 * t309;
+    let t348 = t254 * t314;
+    let t349 = t255 * t313;
+    let t350 = t255 * t312;
+    let t351 = t253 * t314;
+    let t352 = t253 * t313;
+    let t353 = t254 * t312;
+    let t354 = t44 * t314;
+    let t355 = t47 * t313;
+    let t356 = t47 * t312;
+    let t357 = t41 * t314;
+    let t358 = t41 * t313;
+    let t359 = t44 * t312;
+    let t360 = t262 * t287 + t263 * t288 + t264 * t289 + t267 * t284 - t266 * t285
+        + 0.5 * t321 + 0.5 * t322 + 0.5 * t323 + 0.5 * t330 - 0.5 * t331 + 0.5 * t342
+        - 0.5 * t343 + 0.5 * t348 - 0.5 * t349;
+    let t361 = t262 * t288 + t263 * t290 + t264 * t291 + t265 * t285 - t267 * t283
+        + 0.5 * t324 + 0.5 * t325 + 0.5 * t326 + 0.5 * t332 - 0.5 * t333 + 0.5 * t344
+        - 0.5 * t345 + 0.5 * t350 - 0.5 * t351;
+    let t362 = t262 * t289 + t263 * t291 + t264 * t292 + t266 * t283 - t265 * t284
+        + 0.5 * t327 + 0.5 * t328 + 0.5 * t329 + 0.5 * t334 - 0.5 * t335 + 0.5 * t346
+        - 0.5 * t347 + 0.5 * t352 - 0.5 * t353;
+    let t363 = p.m6 * t265 - t264 * t284 + t263 * t285 - 0.5 * t336 + 0.5 * t337
+        + 0.5 * t354 - 0.5 * t355;
+    let t364 = p.m6 * t266 - t262 * t285 + t264 * t283 - 0.5 * t338 + 0.5 * t339
+        + 0.5 * t356 - 0.5 * t357;
+    let t365 = p.m6 * t267 - t263 * t283 + t262 * t284 - 0.5 * t340 + 0.5 * t341
+        + 0.5 * t358 - 0.5 * t359;
+    let t366 = 0.5 * t321 + 0.5 * t322 + 0.5 * t323 + 0.5 * t330 - 0.5 * t331
+        - 0.5 * t342 + 0.5 * t343 - 0.5 * t348 + 0.5 * t349;
+    let t367 = 0.5 * t324 + 0.5 * t325 + 0.5 * t326 + 0.5 * t332 - 0.5 * t333
+        - 0.5 * t344 + 0.5 * t345 - 0.5 * t350 + 0.5 * t351;
+    let t368 = 0.5 * t327 + 0.5 * t328 + 0.5 * t329 + 0.5 * t334 - 0.5 * t335
+        - 0.5 * t346 + 0.5 * t347 - 0.5 * t352 + 0.5 * t353;
+    let t369 = 0.5 * t337 - 0.5 * t336 - 0.5 * t354 + 0.5 * t355;
+    let t370 = 0.5 * t339 - 0.5 * t338 - 0.5 * t356 + 0.5 * t357;
+    let t371 = 0.5 * t341 - 0.5 * t340 - 0.5 * t358 + 0.5 * t359;
+    let t372 = p.m5 + p.m6;
+    let t373 = t233 + t283;
+    let t374 = t234 + t284;
+    let t375 = t235 + t285;
+    let t376 = t237 + t287;
+    let t377 = t238 + t288;
+    let t378 = t239 + t289;
+    let t379 = t240 + t290;
+    let t380 = t241 + t291;
+    let t381 = t242 + t292;
+    let t382 = t249 + t299;
+    let t383 = t250 + t300;
+    let t384 = t251 + t301;
+    let t385 = (2.0 * t246 - 2.0 * t247 + 2.0 * t252 - 2.0 * t218 * t249) + t303;
+    let t386 = (t208 * t227 - t206 * t229 + t207 * t231 - t208 * t230 - t219 * t249
+        - t218 * t250) + t304;
+    let t387 = (t206 * t228 - t207 * t227 + t207 * t232 - t208 * t231 - t220 * t249
+        - t218 * t251) + t305;
+    let t388 = (2.0 * t247 - 2.0 * t248 + 2.0 * t252 - 2.0 * t219 * t250) + t306;
+    let t389 = (t206 * t230 - t207 * t228 + t208 * t229 - t206 * t232 - t220 * t250
+        - t219 * t251) + t307;
+    let t390 = (2.0 * t248 - 2.0 * t246 + 2.0 * t252 - 2.0 * t220 * t251) + t308;
+    let t391 = (t206 * t237 + t207 * t238 + t208 * t239 + t211 * t234 - t210 * t235)
+        + t309;
+    let t392 = (t206 * t238 + t207 * t240 + t208 * t241 + t209 * t235 - t211 * t233)
+        + t310;
+    let t393 = (t206 * t239 + t207 * t241 + t208 * t242 + t210 * t233 - t209 * t234)
+        + t311;
+    let t394 = (p.m5 * t209 - t208 * t234 + t207 * t235) + t312;
+    let t395 = (p.m5 * t210 - t206 * t235 + t208 * t233) + t313;
+    let t396 = (p.m5 * t211 - t207 * t233 + t206 * t234) + t314;
+    let t397 = t33 * t376 + t36 * t377 + t39 * t378 + t205 * t374 - t204 * t375;
+    let t398 = t33 * t377 + t36 * t379 + t39 * t380 + t203 * t375 - t205 * t373;
+    let t399 = t33 * t378 + t36 * t380 + t39 * t381 + t204 * t373 - t203 * t374;
+    let t400 = t203 * t372 - t39 * t374 + t36 * t375;
+    let t401 = t204 * t372 - t33 * t375 + t39 * t373;
+    let t402 = t205 * t372 - t36 * t373 + t33 * t374;
+    let t403 = t33 * t385;
+    let t404 = t36 * t386;
+    let t405 = t39 * t387;
+    let t406 = t33 * t386;
+    let t407 = t36 * t388;
+    let t408 = t39 * t389;
+    let t409 = t33 * t387;
+    let t410 = t36 * t389;
+    let t411 = t39 * t390;
+    let t412 = t205 * t383;
+    let t413 = t204 * t384;
+    let t414 = t203 * t384;
+    let t415 = t205 * t382;
+    let t416 = t204 * t382;
+    let t417 = t203 * t383;
+    let t418 = t39 * t383;
+    let t419 = t36 * t384;
+    let t420 = t33 * t384;
+    let t421 = t39 * t382;
+    let t422 = t36 * t382;
+    let t423 = t33 * t383;
+    let t424 = t36 * t393;
+    let t425 = t39 * t392;
+    let t426 = t39 * t391;
+    let t427 = t33 * t393;
+    let t428 = t33 * t392;
+    let t429 = t36 * t391;
+    let t430 = t204 * t396;
+    let t431 = t205 * t395;
+    let t432 = t205 * t394;
+    let t433 = t203 * t396;
+    let t434 = t203 * t395;
+    let t435 = t204 * t394;
+    let t436 = t36 * t396;
+    let t437 = t39 * t395;
+    let t438 = t39 * t394;
+    let t439 = t33 * t396;
+    let t440 = t33 * t395;
+    let t441 = t36 * t394;
+    let t442 = t212 * t378 + t213 * t380 + t214 * t381 + t216 * t373 - t215 * t374
+        + 0.5 * t409 + 0.5 * t410 + 0.5 * t411 + 0.5 * t416 - 0.5 * t417 + 0.5 * t428
+        - 0.5 * t429 + 0.5 * t434 - 0.5 * t435;
+    let t443 = t215 * t372 - t214 * t374 + t213 * t375 - 0.5 * t418 + 0.5 * t419
+        + 0.5 * t436 - 0.5 * t437;
+    let t444 = t216 * t372 - t212 * t375 + t214 * t373 - 0.5 * t420 + 0.5 * t421
+        + 0.5 * t438 - 0.5 * t439;
+    let t445 = t217 * t372 - t213 * t373 + t212 * t374 - 0.5 * t422 + 0.5 * t423
+        + 0.5 * t440 - 0.5 * t441;
+    let t446 = 0.5 * t409 + 0.5 * t410 + 0.5 * t411 + 0.5 * t416 - 0.5 * t417
+        - 0.5 * t428 + 0.5 * t429 - 0.5 * t434 + 0.5 * t435;
+    let t447 = 0.5 * t419 - 0.5 * t418 - 0.5 * t436 + 0.5 * t437;
+    let t448 = 0.5 * t421 - 0.5 * t420 - 0.5 * t438 + 0.5 * t439;
+    let t449 = 0.5 * t423 - 0.5 * t422 - 0.5 * t440 + 0.5 * t441;
+    let t450 = p.m4 + t372;
+    let t451 = t183 + t373;
+    let t452 = t184 + t374;
+    let t453 = t185 + t375;
+    let t454 = t187 + t376;
+    let t455 = t188 + t377;
+    let t456 = t189 + t378;
+    let t457 = t190 + t379;
+    let t458 = t191 + t380;
+    let t459 = t192 + t381;
+    let t460 = t199 + t382;
+    let t461 = t200 + t383;
+    let t462 = t201 + t384;
+    let t463 = (2.0 * t196 - 2.0 * t197 + 2.0 * t202 - 2.0 * t169 * t199) + t385;
+    let t464 = (dq1 * t177 - t160 * t179 + t161 * t181 - dq1 * t180 - t170 * t199
+        - t169 * t200) + t386;
+    let t465 = (t160 * t178 - t161 * t177 + t161 * t182 - dq1 * t181 - t171 * t199
+        - t169 * t201) + t387;
+    let t466 = (2.0 * t197 - 2.0 * t198 + 2.0 * t202 - 2.0 * t170 * t200) + t388;
+    let t467 = (t160 * t180 - t161 * t178 + dq1 * t179 - t160 * t182 - t171 * t200
+        - t170 * t201) + t389;
+    let t468 = (t160 * t187 + t161 * t188 + dq1 * t189 + t164 * t184 - t163 * t185)
+        + t391;
+    let t469 = (t160 * t188 + t161 * t190 + dq1 * t191 + t162 * t185 - t164 * t183)
+        + t392;
+    let t470 = (t160 * t189 + t161 * t191 + dq1 * t192 + t163 * t183 - t162 * t184)
+        + t393;
+    let t471 = (p.m4 * t162 - dq1 * t184 + t161 * t185) + t394;
+    let t472 = (p.m4 * t163 - t160 * t185 + dq1 * t183) + t395;
+    let t473 = (p.m4 * t164 - t161 * t183 + t160 * t184) + t396;
+    let t474 = t14 * t454 + t13 * t455 + t159 * t452 - t158 * t453;
+    let t475 = t14 * t455 + t13 * t457 + t157 * t453 - t159 * t451;
+    let t476 = t14 * t456 + t13 * t458 + t158 * t451 - t157 * t452;
+    let t477 = t157 * t450 + t13 * t453;
+    let t478 = t158 * t450 - t14 * t453;
+    let t479 = t159 * t450 - t13 * t451 + t14 * t452;
+    let t480 = t14 * t463;
+    let t481 = t13 * t464;
+    let t482 = t14 * t464;
+    let t483 = t13 * t466;
+    let t484 = t14 * t465;
+    let t485 = t13 * t467;
+    let t486 = t159 * t461;
+    let t487 = t158 * t462;
+    let t488 = t157 * t462;
+    let t489 = t159 * t460;
+    let t490 = t158 * t460;
+    let t491 = t157 * t461;
+    let t492 = t13 * t462;
+    let t493 = t14 * t462;
+    let t494 = t13 * t460;
+    let t495 = t14 * t461;
+    let t496 = t13 * t470;
+    let t497 = t14 * t470;
+    let t498 = t14 * t469;
+    let t499 = t13 * t468;
+    let t500 = t158 * t473;
+    let t501 = t159 * t472;
+    let t502 = t159 * t471;
+    let t503 = t157 * t473;
+    let t504 = t157 * t472;
+    let t505 = t158 * t471;
+    let t506 = t13 * t473;
+    let t507 = t14 * t473;
+    let t508 = t14 * t472;
+    let t509 = t13 * t471;
+    let t510 = t71 * t456 + t72 * t458 + t165 * t459 + t167 * t451 - t166 * t452
+        + 0.5 * t484 + 0.5 * t485 + 0.5 * t490 - 0.5 * t491 + 0.5 * t498 - 0.5 * t499
+        + 0.5 * t504 - 0.5 * t505;
+    let t511 = t166 * t450 - t165 * t452 + t72 * t453 + 0.5 * t492 + 0.5 * t506;
+    let t512 = t167 * t450 - t71 * t453 + t165 * t451 - 0.5 * t493 - 0.5 * t507;
+    let t513 = 0.5 * t484 + 0.5 * t485 + 0.5 * t490 - 0.5 * t491 - 0.5 * t498
+        + 0.5 * t499 - 0.5 * t504 + 0.5 * t505;
+    let t514 = 0.5 * t492 - 0.5 * t506;
+    let t515 = 0.5 * t507 - 0.5 * t493;
+    let t516 = 0.5 * t495 - 0.5 * t494 - 0.5 * t508 + 0.5 * t509;
+    let t517 = p.m3 + t450;
+    let t518 = t137 + t451;
+    let t519 = t138 + t452;
+    let t520 = t139 + t453;
+    let t521 = t141 + t454;
+    let t522 = t142 + t455;
+    let t523 = t143 + t456;
+    let t524 = t144 + t457;
+    let t525 = t145 + t458;
+    let t526 = t146 + t459;
+    let t527 = t153 + t460;
+    let t528 = t154 + t461;
+    let t529 = t155 + t462;
+    let t530 = (2.0 * t150 - 2.0 * t151 + 2.0 * t156 - 2.0 * t123 * t153) + t463;
+    let t531 = (dq1 * t131 - t114 * t133 + t115 * t135 - dq1 * t134 - t124 * t153
+        - t123 * t154) + t464;
+    let t532 = (t114 * t132 - t115 * t131 + t115 * t136 - dq1 * t135 - t125 * t153
+        - t123 * t155) + t465;
+    let t533 = (2.0 * t151 - 2.0 * t152 + 2.0 * t156 - 2.0 * t124 * t154) + t466;
+    let t534 = (t114 * t134 - t115 * t132 + dq1 * t133 - t114 * t136 - t125 * t154
+        - t124 * t155) + t467;
+    let t535 = (t114 * t141 + t115 * t142 + dq1 * t143 + t118 * t138 - t117 * t139)
+        + t468;
+    let t536 = (t114 * t142 + t115 * t144 + dq1 * t145 + t116 * t139 - t118 * t137)
+        + t469;
+    let t537 = (t114 * t143 + t115 * t145 + dq1 * t146 + t117 * t137 - t116 * t138)
+        + t470;
+    let t538 = (p.m3 * t116 - dq1 * t138 + t115 * t139) + t471;
+    let t539 = (p.m3 * t117 - t114 * t139 + dq1 * t137) + t472;
+    let t540 = (p.m3 * t118 - t115 * t137 + t114 * t138) + t473;
+    let t541 = t14 * t521 + t13 * t522 + t113 * t519 - t112 * t520;
+    let t542 = t14 * t522 + t13 * t524 + t111 * t520 - t113 * t518;
+    let t543 = t14 * t523 + t13 * t525 + t112 * t518 - t111 * t519;
+    let t544 = t111 * t517 + t13 * t520;
+    let t545 = t112 * t517 - t14 * t520;
+    let t546 = t113 * t517 - t13 * t518 + t14 * t519;
+    let t547 = t14 * t530;
+    let t548 = t13 * t531;
+    let t549 = t14 * t531;
+    let t550 = t13 * t533;
+    let t551 = t14 * t532;
+    let t552 = t13 * t534;
+    let t553 = t113 * t528;
+    let t554 = t112 * t529;
+    let t555 = t111 * t529;
+    let t556 = t113 * t527;
+    let t557 = t112 * t527;
+    let t558 = t111 * t528;
+    let t559 = t13 * t529;
+    let t560 = t14 * t529;
+    let t561 = t13 * t537;
+    let t562 = t14 * t537;
+    let t563 = t14 * t536;
+    let t564 = t13 * t535;
+    let t565 = t112 * t540;
+    let t566 = t113 * t539;
+    let t567 = t113 * t538;
+    let t568 = t111 * t540;
+    let t569 = t111 * t539;
+    let t570 = t112 * t538;
+    let t571 = t13 * t540;
+    let t572 = t14 * t540;
+    let t573 = t71 * t523 + t72 * t525 + t119 * t526 + t121 * t518 - t120 * t519
+        + 0.5 * t551 + 0.5 * t552 + 0.5 * t557 - 0.5 * t558 + 0.5 * t563 - 0.5 * t564
+        + 0.5 * t569 - 0.5 * t570;
+    let t574 = 0.5 * t551 + 0.5 * t552 + 0.5 * t557 - 0.5 * t558 - 0.5 * t563
+        + 0.5 * t564 - 0.5 * t569 + 0.5 * t570;
+    let t575 = 0.5 * t559 - 0.5 * t571;
+    let t576 = 0.5 * t572 - 0.5 * t560;
+    let t577 = p.m2 + t517;
+    let t578 = t91 + t518;
+    let t579 = t92 + t519;
+    let t580 = t93 + t520;
+    let t581 = t96 + t522;
+    let t582 = t97 + t523;
+    let t583 = t99 + t525;
+    let t584 = t100 + t526;
+    let t585 = t109 + t529;
+    let t586 = (dq1 * t85 - t67 * t87 + t68 * t89 - dq1 * t88 - t78 * t107 - t77 * t108)
+        + t531;
+    let t587 = (t67 * t97 + t68 * t99 + dq1 * t100 + t70 * t91 - t69 * t92) + t537;
+    let t588 = (t67 * t92 - t68 * t91) + t540;
+    let t589 = t14 * (t95 + t521) + t13 * t581 - t66 * t580;
+    let t590 = t14 * t581 + t13 * (t98 + t524) + t65 * t580;
+    let t591 = t14 * t582 + t13 * t583 + t66 * t578 - t65 * t579;
+    let t592 = t65 * t577 + t13 * t580;
+    let t593 = t66 * t577 - t14 * t580;
+    let t594 = t14
+        * ((t67 * t86 - t68 * t85 + t68 * t90 - dq1 * t89 - t79 * t107 - t77 * t109)
+            + t532);
+    let t595 = t13
+        * ((t67 * t88 - t68 * t86 + dq1 * t87 - t67 * t90 - t79 * t108 - t78 * t109)
+            + t534);
+    let t596 = t66 * (t107 + t527);
+    let t597 = t65 * (t108 + t528);
+    let t598 = t14 * ((t67 * t96 + t68 * t98 + dq1 * t99 + t69 * t93) + t536);
+    let t599 = t13 * ((t67 * t95 + t68 * t96 + dq1 * t97 - t70 * t93) + t535);
+    let t600 = t65 * ((p.m2 * t70 - t67 * t93 + dq1 * t91) + t539);
+    let t601 = t66 * ((p.m2 * t69 - dq1 * t92 + t68 * t93) + t538);
+    let t602 = t71 * t582 + t72 * t583 + t73 * t584 + t75 * t578 - t74 * t579
+        + 0.5 * t594 + 0.5 * t595 + 0.5 * t596 - 0.5 * t597 + 0.5 * t598 - 0.5 * t599
+        + 0.5 * t600 - 0.5 * t601;
+    let t603 = 0.5 * t594 + 0.5 * t595 + 0.5 * t596 - 0.5 * t597 - 0.5 * t598
+        + 0.5 * t599 - 0.5 * t600 + 0.5 * t601;
+    let t604 = (p.i1zz + p.m1 * (t62 * t62 + t63 * t63 + t64 * t64) - t64 * (p.m1 * t64))
+        + t584;
+    let t605 = 0.5
+        * (2.0 * p.m1 * (t62 * (-dq1 * t63) + t63 * (dq1 * t62))
+            + ((2.0 * t106 - 2.0 * t104 + 2.0 * t110 - 2.0 * t79 * t109)
+                + ((2.0 * t152 - 2.0 * t150 + 2.0 * t156 - 2.0 * t125 * t155)
+                    + ((2.0 * t198 - 2.0 * t196 + 2.0 * t202 - 2.0 * t171 * t201)
+                        + t390))));
+    let t606 = t71 * t589 + t72 * t590 + t73 * t591 + t74 * t592 + t75 * t593
+        + t76 * (t14 * t579 - t13 * t578)
+        + t14
+            * (0.5 * t14
+                * ((2.0 * t104 - 2.0 * t105 + 2.0 * t110 - 2.0 * t77 * t107) + t530)
+                + 0.5 * t13 * t586 - 0.5 * t66 * t585 - 0.5 * t13 * t587
+                - 0.5 * t66 * t588)
+        + t13
+            * (0.5 * t14 * t586
+                + 0.5 * t13
+                    * ((2.0 * t105 - 2.0 * t106 + 2.0 * t110 - 2.0 * t78 * t108) + t533)
+                + 0.5 * t65 * t585 + 0.5 * t14 * t587 + 0.5 * t65 * t588)
+        + t65 * (0.5 * t13 * t585 - 0.5 * t13 * t588)
+        + t66 * (0.5 * t14 * t588 - 0.5 * t14 * t585);
+    let t607 = t14 * t541;
+    let t608 = t13 * t542;
+    let t609 = t14
+        * (t71 * t521 + t72 * t522 + t119 * t523 + t122 * t519 - t121 * t520 + 0.5 * t547
+            + 0.5 * t548 + 0.5 * t553 - 0.5 * t554 + 0.5 * t561 + 0.5 * t565
+            - 0.5 * t566)
+        + t13
+            * (t71 * t522 + t72 * t524 + t119 * t525 + t120 * t520 - t122 * t518
+                + 0.5 * t549 + 0.5 * t550 + 0.5 * t555 - 0.5 * t556 - 0.5 * t562
+                + 0.5 * t567 - 0.5 * t568)
+        + t65 * (t120 * t517 - t119 * t519 + t72 * t520 + 0.5 * t559 + 0.5 * t571)
+        + t66 * (t121 * t517 - t71 * t520 + t119 * t518 - 0.5 * t560 - 0.5 * t572);
+    let t610 = t14 * t474;
+    let t611 = t13 * t475;
+    let t612 = t14
+        * (t71 * t454 + t72 * t455 + t165 * t456 + t168 * t452 - t167 * t453 + 0.5 * t480
+            + 0.5 * t481 + 0.5 * t486 - 0.5 * t487 + 0.5 * t496 + 0.5 * t500
+            - 0.5 * t501);
+    let t613 = t13
+        * (t71 * t455 + t72 * t457 + t165 * t458 + t166 * t453 - t168 * t451 + 0.5 * t482
+            + 0.5 * t483 + 0.5 * t488 - 0.5 * t489 - 0.5 * t497 + 0.5 * t502
+            - 0.5 * t503);
+    let t614 = t612 + t613 + t65 * t511 + t66 * t512;
+    let t615 = t14 * t397;
+    let t616 = t13 * t398;
+    let t617 = t14
+        * (t212 * t376 + t213 * t377 + t214 * t378 + t217 * t374 - t216 * t375
+            + 0.5 * t403 + 0.5 * t404 + 0.5 * t405 + 0.5 * t412 - 0.5 * t413 + 0.5 * t424
+            - 0.5 * t425 + 0.5 * t430 - 0.5 * t431);
+    let t618 = t13
+        * (t212 * t377 + t213 * t379 + t214 * t380 + t215 * t375 - t217 * t373
+            + 0.5 * t406 + 0.5 * t407 + 0.5 * t408 + 0.5 * t414 - 0.5 * t415 + 0.5 * t426
+            - 0.5 * t427 + 0.5 * t432 - 0.5 * t433);
+    let t619 = t617 + t618 + t65 * t443 + t66 * t444;
+    let t620 = t14 * t315;
+    let t621 = t13 * t316;
+    let t622 = t14 * t360;
+    let t623 = t13 * t361;
+    let t624 = t622 + t623 + t65 * t363 + t66 * t364;
+    let t625 = t71 * t541;
+    let t626 = t72 * t542;
+    let t627 = t14
+        * (0.5 * t547 + 0.5 * t548 + 0.5 * t553 - 0.5 * t554 - 0.5 * t561 - 0.5 * t565
+            + 0.5 * t566);
+    let t628 = t13
+        * (0.5 * t549 + 0.5 * t550 + 0.5 * t555 - 0.5 * t556 + 0.5 * t562 - 0.5 * t567
+            + 0.5 * t568);
+    let t629 = t625 + t626 + t73 * t543 + t74 * t544 + t75 * t545 + t76 * t546 + t627
+        + t628 + t65 * t575 + t66 * t576;
+    let t630 = t625 + t626 + t627 + t628 + t119 * t543 + t120 * t544 + t121 * t545
+        + t122 * t546 + t111 * t575 + t112 * t576
+        + t113
+            * (0.5 * t14 * t528 - 0.5 * t13 * t527 - 0.5 * t14 * t539
+                + 0.5 * t13 * t538);
+    let t631 = t612 + t613 + t111 * t511 + t112 * t512
+        + t113
+            * (t168 * t450 - t72 * t451 + t71 * t452 - 0.5 * t494 + 0.5 * t495
+                + 0.5 * t508 - 0.5 * t509);
+    let t632 = t617 + t618 + t111 * t443 + t112 * t444 + t113 * t445;
+    let t633 = t622 + t623 + t111 * t363 + t112 * t364 + t113 * t365;
+    let t634 = t71 * t474;
+    let t635 = t72 * t475;
+    let t636 = t14
+        * (0.5 * t480 + 0.5 * t481 + 0.5 * t486 - 0.5 * t487 - 0.5 * t496 - 0.5 * t500
+            + 0.5 * t501);
+    let t637 = t13
+        * (0.5 * t482 + 0.5 * t483 + 0.5 * t488 - 0.5 * t489 + 0.5 * t497 - 0.5 * t502
+            + 0.5 * t503);
+    let t638 = t634 + t635 + t73 * t476 + t74 * t477 + t75 * t478 + t76 * t479 + t636
+        + t637 + t65 * t514 + t66 * t515;
+    let t639 = t634 + t635 + t636 + t637 + t119 * t476 + t120 * t477 + t121 * t478
+        + t122 * t479 + t111 * t514 + t112 * t515 + t113 * t516;
+    let t640 = t634 + t635 + t636 + t637 + t165 * t476 + t166 * t477 + t167 * t478
+        + t168 * t479 + t157 * t514 + t158 * t515 + t159 * t516;
+    let t641 = t617 + t618 + t157 * t443 + t158 * t444 + t159 * t445;
+    let t642 = t622 + t623 + t157 * t363 + t158 * t364 + t159 * t365;
+    let t643 = t71 * t397;
+    let t644 = t72 * t398;
+    let t645 = t14
+        * (0.5 * t403 + 0.5 * t404 + 0.5 * t405 + 0.5 * t412 - 0.5 * t413 - 0.5 * t424
+            + 0.5 * t425 - 0.5 * t430 + 0.5 * t431);
+    let t646 = t13
+        * (0.5 * t406 + 0.5 * t407 + 0.5 * t408 + 0.5 * t414 - 0.5 * t415 - 0.5 * t426
+            + 0.5 * t427 - 0.5 * t432 + 0.5 * t433);
+    let t647 = t643 + t644 + t73 * t399 + t74 * t400 + t75 * t401 + t76 * t402 + t645
+        + t646 + t65 * t447 + t66 * t448;
+    let t648 = t643 + t644 + t645 + t646 + t119 * t399 + t120 * t400 + t121 * t401
+        + t122 * t402 + t111 * t447 + t112 * t448 + t113 * t449;
+    let t649 = t643 + t644 + t645 + t646 + t165 * t399 + t166 * t400 + t167 * t401
+        + t168 * t402 + t157 * t447 + t158 * t448 + t159 * t449;
+    let t650 = t33 * t360 + t36 * t361 + t39 * t362 + t203 * t363 + t204 * t364
+        + t205 * t365;
+    let t651 = t71 * t315;
+    let t652 = t72 * t316;
+    let t653 = t14 * t366;
+    let t654 = t13 * t367;
+    let t655 = t651 + t652 + t73 * t317 + t74 * t318 + t75 * t319 + t76 * t320 + t653
+        + t654 + t65 * t369 + t66 * t370;
+    let t656 = t651 + t652 + t653 + t654 + t119 * t317 + t120 * t318 + t121 * t319
+        + t122 * t320 + t111 * t369 + t112 * t370 + t113 * t371;
+    let t657 = t651 + t652 + t653 + t654 + t165 * t317 + t166 * t318 + t167 * t319
+        + t168 * t320 + t157 * t369 + t158 * t370 + t159 * t371;
+    let t658 = t212 * t315 + t213 * t316 + t214 * t317 + t215 * t318 + t216 * t319
+        + t217 * t320 + t33 * t366 + t36 * t367 + t39 * t368 + t203 * t369 + t204 * t370
+        + t205 * t371;
+    let t659 = 1.0 / t604;
+    let t660 = t591 * t659;
+    let t661 = t543 * t659;
+    let t662 = t476 * t659;
+    let t663 = t399 * t659;
+    let t664 = t317 * t659;
+    let t665 = t14 * t589 + t13 * t590 + t65 * t592 + t66 * t593 - t604 * t660 * t660;
+    let t666 = 1.0 / t665;
+    let t667 = t666 * (t607 + t608 + t65 * t544 + t66 * t545 - t604 * t660 * t661);
+    let t668 = t666 * (t610 + t611 + t65 * t477 + t66 * t478 - t604 * t660 * t662);
+    let t669 = t666 * (t615 + t616 + t65 * t400 + t66 * t401 - t604 * t660 * t663);
+    let t670 = t666 * (t620 + t621 + t65 * t318 + t66 * t319 - t604 * t660 * t664);
+    let t671 = t607 + t608 + t111 * t544 + t112 * t545 + t113 * t546 - t604 * t661 * t661
+        - t665 * t667 * t667;
+    let t672 = 1.0 / t671;
+    let t673 = t672
+        * (t610 + t611 + t111 * t477 + t112 * t478 + t113 * t479 - t604 * t661 * t662
+            - t665 * t667 * t668);
+    let t674 = t672
+        * (t615 + t616 + t111 * t400 + t112 * t401 + t113 * t402 - t604 * t661 * t663
+            - t665 * t667 * t669);
+    let t675 = t672
+        * (t620 + t621 + t111 * t318 + t112 * t319 + t113 * t320 - t604 * t661 * t664
+            - t665 * t667 * t670);
+    let t676 = t610 + t611 + t157 * t477 + t158 * t478 + t159 * t479 - t604 * t662 * t662
+        - t665 * t668 * t668 - t671 * t673 * t673;
+    let t677 = 1.0 / t676;
+    let t678 = t677
+        * (t615 + t616 + t157 * t400 + t158 * t401 + t159 * t402 - t604 * t662 * t663
+            - t665 * t668 * t669 - t671 * t673 * t674);
+    let t679 = t677
+        * (t620 + t621 + t157 * t318 + t158 * t319 + t159 * t320 - t604 * t662 * t664
+            - t665 * t668 * t670 - t671 * t673 * t675);
+    let t680 = t33 * t397 + t36 * t398 + t39 * t399 + t203 * t400 + t204 * t401
+        + t205 * t402 - t604 * t663 * t663 - t665 * t669 * t669 - t671 * t674 * t674
+        - t676 * t678 * t678;
+    let t681 = 1.0 / t680;
+    let t682 = t681
+        * (t33 * t315 + t36 * t316 + t39 * t317 + t203 * t318 + t204 * t319 + t205 * t320
+            - t604 * t663 * t664 - t665 * t669 * t670 - t671 * t674 * t675
+            - t676 * t678 * t679);
+    let t683 = 1.0
+        / (p.i6xx + p.m6 * (t11 + t12) - t604 * t664 * t664 - t665 * t670 * t670
+            - t671 * t675 * t675 - t676 * t679 * t679 - t680 * t682 * t682);
+    let t684 = 1.0 / p.r_weight[0];
+    let t685 = 1.0 / p.r_weight[1];
+    let t686 = 1.0 / p.r_weight[2];
+    let t687 = 1.0 / p.r_weight[3];
+    let t688 = 1.0 / p.r_weight[4];
+    let t689 = 1.0 / p.r_weight[5];
+    let t690 = s1_8 - s1_7 * t660;
+    let t691 = s1_9 - s1_7 * t661 - t667 * t690;
+    let t692 = s1_10 - s1_7 * t662 - t668 * t690 - t673 * t691;
+    let t693 = s1_11 - s1_7 * t663 - t669 * t690 - t674 * t691 - t678 * t692;
+    let t694 = t683
+        * (s1_12 - s1_7 * t664 - t670 * t690 - t675 * t691 - t679 * t692 - t682 * t693);
+    let t695 = t681 * t693 - t682 * t694;
+    let t696 = t677 * t692 - t678 * t695 - t679 * t694;
+    let t697 = t672 * t691 - t673 * t696 - t674 * t695 - t675 * t694;
+    let t698 = t666 * t690 - t667 * t697 - t668 * t696 - t669 * t695 - t670 * t694;
+    let t699 = s1_7 * t659 - t660 * t698 - t661 * t697 - t662 * t696 - t663 * t695
+        - t664 * t694;
+    let t700 = s2_8 - s2_7 * t660;
+    let t701 = s2_9 - s2_7 * t661 - t667 * t700;
+    let t702 = s2_10 - s2_7 * t662 - t668 * t700 - t673 * t701;
+    let t703 = s2_11 - s2_7 * t663 - t669 * t700 - t674 * t701 - t678 * t702;
+    let t704 = t683
+        * (s2_12 - s2_7 * t664 - t670 * t700 - t675 * t701 - t679 * t702 - t682 * t703);
+    let t705 = t681 * t703 - t682 * t704;
+    let t706 = t677 * t702 - t678 * t705 - t679 * t704;
+    let t707 = t672 * t701 - t673 * t706 - t674 * t705 - t675 * t704;
+    let t708 = t666 * t700 - t667 * t707 - t668 * t706 - t669 * t705 - t670 * t704;
+    let t709 = s2_7 * t659 - t660 * t708 - t661 * t707 - t662 * t706 - t663 * t705
+        - t664 * t704;
+    let t710 = s3_8 - s3_7 * t660;
+    let t711 = s3_9 - s3_7 * t661 - t667 * t710;
+    let t712 = s3_10 - s3_7 * t662 - t668 * t710 - t673 * t711;
+    let t713 = s3_11 - s3_7 * t663 - t669 * t710 - t674 * t711 - t678 * t712;
+    let t714 = t683
+        * (s3_12 - s3_7 * t664 - t670 * t710 - t675 * t711 - t679 * t712 - t682 * t713);
+    let t715 = t681 * t713 - t682 * t714;
+    let t716 = t677 * t712 - t678 * t715 - t679 * t714;
+    let t717 = t672 * t711 - t673 * t716 - t674 * t715 - t675 * t714;
+    let t718 = t666 * t710 - t667 * t717 - t668 * t716 - t669 * t715 - t670 * t714;
+    let t719 = s3_7 * t659 - t660 * t718 - t661 * t717 - t662 * t716 - t663 * t715
+        - t664 * t714;
+    let t720 = s4_8 - s4_7 * t660;
+    let t721 = s4_9 - s4_7 * t661 - t667 * t720;
+    let t722 = s4_10 - s4_7 * t662 - t668 * t720 - t673 * t721;
+    let t723 = s4_11 - s4_7 * t663 - t669 * t720 - t674 * t721 - t678 * t722;
+    let t724 = t683
+        * (s4_12 - s4_7 * t664 - t670 * t720 - t675 * t721 - t679 * t722 - t682 * t723);
+    let t725 = t681 * t723 - t682 * t724;
+    let t726 = t677 * t722 - t678 * t725 - t679 * t724;
+    let t727 = t672 * t721 - t673 * t726 - t674 * t725 - t675 * t724;
+    let t728 = t666 * t720 - t667 * t727 - t668 * t726 - t669 * t725 - t670 * t724;
+    let t729 = s4_7 * t659 - t660 * t728 - t661 * t727 - t662 * t726 - t663 * t725
+        - t664 * t724;
+    let t730 = s5_8 - s5_7 * t660;
+    let t731 = s5_9 - s5_7 * t661 - t667 * t730;
+    let t732 = s5_10 - s5_7 * t662 - t668 * t730 - t673 * t731;
+    let t733 = s5_11 - s5_7 * t663 - t669 * t730 - t674 * t731 - t678 * t732;
+    let t734 = t683
+        * (s5_12 - s5_7 * t664 - t670 * t730 - t675 * t731 - t679 * t732 - t682 * t733);
+    let t735 = t681 * t733 - t682 * t734;
+    let t736 = t677 * t732 - t678 * t735 - t679 * t734;
+    let t737 = t672 * t731 - t673 * t736 - t674 * t735 - t675 * t734;
+    let t738 = t666 * t730 - t667 * t737 - t668 * t736 - t669 * t735 - t670 * t734;
+    let t739 = s5_7 * t659 - t660 * t738 - t661 * t737 - t662 * t736 - t663 * t735
+        - t664 * t734;
+    let t740 = s6_8 - s6_7 * t660;
+    let t741 = s6_9 - s6_7 * t661 - t667 * t740;
+    let t742 = s6_10 - s6_7 * t662 - t668 * t740 - t673 * t741;
+    let t743 = s6_11 - s6_7 * t663 - t669 * t740 - t674 * t741 - t678 * t742;
+    let t744 = t683
+        * (s6_12 - s6_7 * t664 - t670 * t740 - t675 * t741 - t679 * t742 - t682 * t743);
+    let t745 = t681 * t743 - t682 * t744;
+    let t746 = t677 * t742 - t678 * t745 - t679 * t744;
+    let t747 = t672 * t741 - t673 * t746 - t674 * t745 - t675 * t744;
+    let t748 = t666 * t740 - t667 * t747 - t668 * t746 - t669 * t745 - t670 * t744;
+    let t749 = s6_7 * t659 - t660 * t748 - t661 * t747 - t662 * t746 - t663 * t745
+        - t664 * t744;
+    let t750 = s7_8 - s7_7 * t660;
+    let t751 = s7_9 - s7_7 * t661 - t667 * t750;
+    let t752 = s7_10 - s7_7 * t662 - t668 * t750 - t673 * t751;
+    let t753 = s7_11 - s7_7 * t663 - t669 * t750 - t674 * t751 - t678 * t752;
+    let t754 = t683
+        * (s7_12 - s7_7 * t664 - t670 * t750 - t675 * t751 - t679 * t752 - t682 * t753);
+    let t755 = t681 * t753 - t682 * t754;
+    let t756 = t677 * t752 - t678 * t755 - t679 * t754;
+    let t757 = t672 * t751 - t673 * t756 - t674 * t755 - t675 * t754;
+    let t758 = t666 * t750 - t667 * t757 - t668 * t756 - t669 * t755 - t670 * t754;
+    let t759 = s7_7 * t659 - t660 * t758 - t661 * t757 - t662 * t756 - t663 * t755
+        - t664 * t754;
+    let t760 = s8_8 - s7_8 * t660;
+    let t761 = s8_9 - s7_8 * t661 - t667 * t760;
+    let t762 = s8_10 - s7_8 * t662 - t668 * t760 - t673 * t761;
+    let t763 = s8_11 - s7_8 * t663 - t669 * t760 - t674 * t761 - t678 * t762;
+    let t764 = t683
+        * (s8_12 - s7_8 * t664 - t670 * t760 - t675 * t761 - t679 * t762 - t682 * t763);
+    let t765 = t681 * t763 - t682 * t764;
+    let t766 = t677 * t762 - t678 * t765 - t679 * t764;
+    let t767 = t672 * t761 - t673 * t766 - t674 * t765 - t675 * t764;
+    let t768 = t666 * t760 - t667 * t767 - t668 * t766 - t669 * t765 - t670 * t764;
+    let t769 = s7_8 * t659 - t660 * t768 - t661 * t767 - t662 * t766 - t663 * t765
+        - t664 * t764;
+    let t770 = s8_9 - s7_9 * t660;
+    let t771 = s9_9 - s7_9 * t661 - t667 * t770;
+    let t772 = s9_10 - s7_9 * t662 - t668 * t770 - t673 * t771;
+    let t773 = s9_11 - s7_9 * t663 - t669 * t770 - t674 * t771 - t678 * t772;
+    let t774 = t683
+        * (s9_12 - s7_9 * t664 - t670 * t770 - t675 * t771 - t679 * t772 - t682 * t773);
+    let t775 = t681 * t773 - t682 * t774;
+    let t776 = t677 * t772 - t678 * t775 - t679 * t774;
+    let t777 = t672 * t771 - t673 * t776 - t674 * t775 - t675 * t774;
+    let t778 = t666 * t770 - t667 * t777 - t668 * t776 - t669 * t775 - t670 * t774;
+    let t779 = s7_9 * t659 - t660 * t778 - t661 * t777 - t662 * t776 - t663 * t775
+        - t664 * t774;
+    let t780 = s8_10 - s7_10 * t660;
+    let t781 = s9_10 - s7_10 * t661 - t667 * t780;
+    let t782 = s10_10 - s7_10 * t662 - t668 * t780 - t673 * t781;
+    let t783 = s10_11 - s7_10 * t663 - t669 * t780 - t674 * t781 - t678 * t782;
+    let t784 = t683
+        * (s10_12 - s7_10 * t664 - t670 * t780 - t675 * t781 - t679 * t782
+            - t682 * t783);
+    let t785 = t681 * t783 - t682 * t784;
+    let t786 = t677 * t782 - t678 * t785 - t679 * t784;
+    let t787 = t672 * t781 - t673 * t786 - t674 * t785 - t675 * t784;
+    let t788 = t666 * t780 - t667 * t787 - t668 * t786 - t669 * t785 - t670 * t784;
+    let t789 = s7_10 * t659 - t660 * t788 - t661 * t787 - t662 * t786 - t663 * t785
+        - t664 * t784;
+    let t790 = s8_11 - s7_11 * t660;
+    let t791 = s9_11 - s7_11 * t661 - t667 * t790;
+    let t792 = s10_11 - s7_11 * t662 - t668 * t790 - t673 * t791;
+    let t793 = s11_11 - s7_11 * t663 - t669 * t790 - t674 * t791 - t678 * t792;
+    let t794 = t683
+        * (s11_12 - s7_11 * t664 - t670 * t790 - t675 * t791 - t679 * t792
+            - t682 * t793);
+    let t795 = t681 * t793 - t682 * t794;
+    let t796 = t677 * t792 - t678 * t795 - t679 * t794;
+    let t797 = t672 * t791 - t673 * t796 - t674 * t795 - t675 * t794;
+    let t798 = t666 * t790 - t667 * t797 - t668 * t796 - t669 * t795 - t670 * t794;
+    let t799 = s7_11 * t659 - t660 * t798 - t661 * t797 - t662 * t796 - t663 * t795
+        - t664 * t794;
+    let t800 = s8_12 - s7_12 * t660;
+    let t801 = s9_12 - s7_12 * t661 - t667 * t800;
+    let t802 = s10_12 - s7_12 * t662 - t668 * t800 - t673 * t801;
+    let t803 = s11_12 - s7_12 * t663 - t669 * t800 - t674 * t801 - t678 * t802;
+    let t804 = t683
+        * (s12_12 - s7_12 * t664 - t670 * t800 - t675 * t801 - t679 * t802
+            - t682 * t803);
+    let t805 = t681 * t803 - t682 * t804;
+    let t806 = t677 * t802 - t678 * t805 - t679 * t804;
+    let t807 = t672 * t801 - t673 * t806 - t674 * t805 - t675 * t804;
+    let t808 = t666 * t800 - t667 * t807 - t668 * t806 - t669 * t805 - t670 * t804;
+    let t809 = s7_12 * t659 - t660 * t808 - t661 * t807 - t662 * t806 - t663 * t805
+        - t664 * t804;
     [
-        t900 * t915 * t915 - p.q_weight[0] + t901 * t914 * t914 + t902 * t913 * t913
-            + t903 * t912 * t912 + t904 * t911 * t911 + t905 * t910 * t910,
-        t900 * t915 * t925 + t901 * t914 * t924 + t902 * t913 * t923 + t903 * t912 * t922
-            + t904 * t911 * t921 + t905 * t910 * t920,
-        t900 * t915 * t935 + t901 * t914 * t934 + t902 * t913 * t933 + t903 * t912 * t932
-            + t904 * t911 * t931 + t905 * t910 * t930,
-        t900 * t915 * t945 + t901 * t914 * t944 + t902 * t913 * t943 + t903 * t912 * t942
-            + t904 * t911 * t941 + t905 * t910 * t940,
-        t900 * t915 * t955 + t901 * t914 * t954 + t902 * t913 * t953 + t903 * t912 * t952
-            + t904 * t911 * t951 + t905 * t910 * t950,
-        t900 * t915 * t965 + t901 * t914 * t964 + t902 * t913 * t963 + t903 * t912 * t962
-            + t904 * t911 * t961 + t905 * t910 * t960,
-        t770 * t915 - s1_1 + t790 * t914 + t810 * t913 + t829 * t912 + t847 * t911
-            + t863 * t910 + t900 * t915 * t975 + t901 * t914 * t974 + t902 * t913 * t973
-            + t903 * t912 * t972 + t904 * t911 * t971 + t905 * t910 * t970,
-        t775 * t915 - s1_2 + t795 * t914 + t814 * t913 + t833 * t912 + t851 * t911
-            + t867 * t910 + t900 * t915 * t985 + t901 * t914 * t984 + t902 * t913 * t983
-            + t903 * t912 * t982 + t904 * t911 * t981 + t905 * t910 * t980,
-        t779 * t915 - s1_3 + t799 * t914 + t818 * t913 + t836 * t912 + t854 * t911
-            + t870 * t910 + t900 * t915 * t995 + t901 * t914 * t994 + t902 * t913 * t993
-            + t903 * t912 * t992 + t904 * t911 * t991 + t905 * t910 * t990,
-        t782 * t915 - s1_4 + t802 * t914 + t821 * t913 + t839 * t912 + t856 * t911
-            + t872 * t910 + t900 * t915 * t1005 + t901 * t914 * t1004
-            + t902 * t913 * t1003 + t903 * t912 * t1002 + t904 * t911 * t1001
-            + t905 * t910 * t1000,
-        t784 * t915 - s1_5 + t804 * t914 + t823 * t913 + t841 * t912 + dq6 * t857 * t911
-            + t873 * t910 + t900 * t915 * t1015 + t901 * t914 * t1014
-            + t902 * t913 * t1013 + t903 * t912 * t1012 + t904 * t911 * t1011
-            + t905 * t910 * t1010,
-        t785 * t915 - s1_6 + t805 * t914 + t824 * t913 + t842 * t912 + t858 * t911
-            + t900 * t915 * t1025 + t901 * t914 * t1024 + t902 * t913 * t1023
-            + t903 * t912 * t1022 + t904 * t911 * t1021 + t905 * t910 * t1020,
-        t900 * t925 * t925 - p.q_weight[1] + t901 * t924 * t924 + t902 * t923 * t923
-            + t903 * t922 * t922 + t904 * t921 * t921 + t905 * t920 * t920,
-        t900 * t925 * t935 + t901 * t924 * t934 + t902 * t923 * t933 + t903 * t922 * t932
-            + t904 * t921 * t931 + t905 * t920 * t930,
-        t900 * t925 * t945 + t901 * t924 * t944 + t902 * t923 * t943 + t903 * t922 * t942
-            + t904 * t921 * t941 + t905 * t920 * t940,
-        t900 * t925 * t955 + t901 * t924 * t954 + t902 * t923 * t953 + t903 * t922 * t952
-            + t904 * t921 * t951 + t905 * t920 * t950,
-        t900 * t925 * t965 + t901 * t924 * t964 + t902 * t923 * t963 + t903 * t922 * t962
-            + t904 * t921 * t961 + t905 * t920 * t960,
-        t770 * t925 - s1_2 + t790 * t924 + t810 * t923 + t829 * t922 + t847 * t921
-            + t863 * t920 + t900 * t925 * t975 + t901 * t924 * t974 + t902 * t923 * t973
-            + t903 * t922 * t972 + t904 * t921 * t971 + t905 * t920 * t970,
-        t775 * t925 - s2_2 + t795 * t924 + t814 * t923 + t833 * t922 + t851 * t921
-            + t867 * t920 + t900 * t925 * t985 + t901 * t924 * t984 + t902 * t923 * t983
-            + t903 * t922 * t982 + t904 * t921 * t981 + t905 * t920 * t980,
-        t779 * t925 - s2_3 + t799 * t924 + t818 * t923 + t836 * t922 + t854 * t921
-            + t870 * t920 + t900 * t925 * t995 + t901 * t924 * t994 + t902 * t923 * t993
-            + t903 * t922 * t992 + t904 * t921 * t991 + t905 * t920 * t990,
-        t782 * t925 - s2_4 + t802 * t924 + t821 * t923 + t839 * t922 + t856 * t921
-            + t872 * t920 + t900 * t925 * t1005 + t901 * t924 * t1004
-            + t902 * t923 * t1003 + t903 * t922 * t1002 + t904 * t921 * t1001
-            + t905 * t920 * t1000,
-        t784 * t925 - s2_5 + t804 * t924 + t823 * t923 + t841 * t922 + dq6 * t857 * t921
-            + t873 * t920 + t900 * t925 * t1015 + t901 * t924 * t1014
-            + t902 * t923 * t1013 + t903 * t922 * t1012 + t904 * t921 * t1011
-            + t905 * t920 * t1010,
-        t785 * t925 - s2_6 + t805 * t924 + t824 * t923 + t842 * t922 + t858 * t921
-            + t900 * t925 * t1025 + t901 * t924 * t1024 + t902 * t923 * t1023
-            + t903 * t922 * t1022 + t904 * t921 * t1021 + t905 * t920 * t1020,
-        t900 * t935 * t935 - p.q_weight[2] + t901 * t934 * t934 + t902 * t933 * t933
-            + t903 * t932 * t932 + t904 * t931 * t931 + t905 * t930 * t930,
-        t900 * t935 * t945 + t901 * t934 * t944 + t902 * t933 * t943 + t903 * t932 * t942
-            + t904 * t931 * t941 + t905 * t930 * t940,
-        t900 * t935 * t955 + t901 * t934 * t954 + t902 * t933 * t953 + t903 * t932 * t952
-            + t904 * t931 * t951 + t905 * t930 * t950,
-        t900 * t935 * t965 + t901 * t934 * t964 + t902 * t933 * t963 + t903 * t932 * t962
-            + t904 * t931 * t961 + t905 * t930 * t960,
-        t770 * t935 - s1_3 + t790 * t934 + t810 * t933 + t829 * t932 + t847 * t931
-            + t863 * t930 + t900 * t935 * t975 + t901 * t934 * t974 + t902 * t933 * t973
-            + t903 * t932 * t972 + t904 * t931 * t971 + t905 * t930 * t970,
-        t775 * t935 - s2_3 + t795 * t934 + t814 * t933 + t833 * t932 + t851 * t931
-            + t867 * t930 + t900 * t935 * t985 + t901 * t934 * t984 + t902 * t933 * t983
-            + t903 * t932 * t982 + t904 * t931 * t981 + t905 * t930 * t980,
-        t779 * t935 - s3_3 + t799 * t934 + t818 * t933 + t836 * t932 + t854 * t931
-            + t870 * t930 + t900 * t935 * t995 + t901 * t934 * t994 + t902 * t933 * t993
-            + t903 * t932 * t992 + t904 * t931 * t991 + t905 * t930 * t990,
-        t782 * t935 - s3_4 + t802 * t934 + t821 * t933 + t839 * t932 + t856 * t931
-            + t872 * t930 + t900 * t935 * t1005 + t901 * t934 * t1004
-            + t902 * t933 * t1003 + t903 * t932 * t1002 + t904 * t931 * t1001
-            + t905 * t930 * t1000,
-        t784 * t935 - s3_5 + t804 * t934 + t823 * t933 + t841 * t932 + dq6 * t857 * t931
-            + t873 * t930 + t900 * t935 * t1015 + t901 * t934 * t1014
-            + t902 * t933 * t1013 + t903 * t932 * t1012 + t904 * t931 * t1011
-            + t905 * t930 * t1010,
-        t785 * t935 - s3_6 + t805 * t934 + t824 * t933 + t842 * t932 + t858 * t931
-            + t900 * t935 * t1025 + t901 * t934 * t1024 + t902 * t933 * t1023
-            + t903 * t932 * t1022 + t904 * t931 * t1021 + t905 * t930 * t1020,
-        t900 * t945 * t945 - p.q_weight[3] + t901 * t944 * t944 + t902 * t943 * t943
-            + t903 * t942 * t942 + t904 * t941 * t941 + t905 * t940 * t940,
-        t900 * t945 * t955 + t901 * t944 * t954 + t902 * t943 * t953 + t903 * t942 * t952
-            + t904 * t941 * t951 + t905 * t940 * t950,
-        t900 * t945 * t965 + t901 * t944 * t964 + t902 * t943 * t963 + t903 * t942 * t962
-            + t904 * t941 * t961 + t905 * t940 * t960,
-        t770 * t945 - s1_4 + t790 * t944 + t810 * t943 + t829 * t942 + t847 * t941
-            + t863 * t940 + t900 * t945 * t975 + t901 * t944 * t974 + t902 * t943 * t973
-            + t903 * t942 * t972 + t904 * t941 * t971 + t905 * t940 * t970,
-        t775 * t945 - s2_4 + t795 * t944 + t814 * t943 + t833 * t942 + t851 * t941
-            + t867 * t940 + t900 * t945 * t985 + t901 * t944 * t984 + t902 * t943 * t983
-            + t903 * t942 * t982 + t904 * t941 * t981 + t905 * t940 * t980,
-        t779 * t945 - s3_4 + t799 * t944 + t818 * t943 + t836 * t942 + t854 * t941
-            + t870 * t940 + t900 * t945 * t995 + t901 * t944 * t994 + t902 * t943 * t993
-            + t903 * t942 * t992 + t904 * t941 * t991 + t905 * t940 * t990,
-        t782 * t945 - s4_4 + t802 * t944 + t821 * t943 + t839 * t942 + t856 * t941
-            + t872 * t940 + t900 * t945 * t1005 + t901 * t944 * t1004
-            + t902 * t943 * t1003 + t903 * t942 * t1002 + t904 * t941 * t1001
-            + t905 * t940 * t1000,
-        t784 * t945 - s4_5 + t804 * t944 + t823 * t943 + t841 * t942 + dq6 * t857 * t941
-            + t873 * t940 + t900 * t945 * t1015 + t901 * t944 * t1014
-            + t902 * t943 * t1013 + t903 * t942 * t1012 + t904 * t941 * t1011
-            + t905 * t940 * t1010,
-        t785 * t945 - s4_6 + t805 * t944 + t824 * t943 + t842 * t942 + t858 * t941
-            + t900 * t945 * t1025 + t901 * t944 * t1024 + t902 * t943 * t1023
-            + t903 * t942 * t1022 + t904 * t941 * t1021 + t905 * t940 * t1020,
-        t900 * t955 * t955 - p.q_weight[4] + t901 * t954 * t954 + t902 * t953 * t953
-            + t903 * t952 * t952 + t904 * t951 * t951 + t905 * t950 * t950,
-        t900 * t955 * t965 + t901 * t954 * t964 + t902 * t953 * t963 + t903 * t952 * t962
-            + t904 * t951 * t961 + t905 * t950 * t960,
-        t770 * t955 - s1_5 + t790 * t954 + t810 * t953 + t829 * t952 + t847 * t951
-            + t863 * t950 + t900 * t955 * t975 + t901 * t954 * t974 + t902 * t953 * t973
-            + t903 * t952 * t972 + t904 * t951 * t971 + t905 * t950 * t970,
-        t775 * t955 - s2_5 + t795 * t954 + t814 * t953 + t833 * t952 + t851 * t951
-            + t867 * t950 + t900 * t955 * t985 + t901 * t954 * t984 + t902 * t953 * t983
-            + t903 * t952 * t982 + t904 * t951 * t981 + t905 * t950 * t980,
-        t779 * t955 - s3_5 + t799 * t954 + t818 * t953 + t836 * t952 + t854 * t951
-            + t870 * t950 + t900 * t955 * t995 + t901 * t954 * t994 + t902 * t953 * t993
-            + t903 * t952 * t992 + t904 * t951 * t991 + t905 * t950 * t990,
-        t782 * t955 - s4_5 + t802 * t954 + t821 * t953 + t839 * t952 + t856 * t951
-            + t872 * t950 + t900 * t955 * t1005 + t901 * t954 * t1004
-            + t902 * t953 * t1003 + t903 * t952 * t1002 + t904 * t951 * t1001
-            + t905 * t950 * t1000,
-        t784 * t955 - s5_5 + t804 * t954 + t823 * t953 + t841 * t952 + dq6 * t857 * t951
-            + t873 * t950 + t900 * t955 * t1015 + t901 * t954 * t1014
-            + t902 * t953 * t1013 + t903 * t952 * t1012 + t904 * t951 * t1011
-            + t905 * t950 * t1010,
-        t785 * t955 - s5_6 + t805 * t954 + t824 * t953 + t842 * t952 + t858 * t951
-            + t900 * t955 * t1025 + t901 * t954 * t1024 + t902 * t953 * t1023
-            + t903 * t952 * t1022 + t904 * t951 * t1021 + t905 * t950 * t1020,
-        t900 * t965 * t965 - p.q_weight[5] + t901 * t964 * t964 + t902 * t963 * t963
-            + t903 * t962 * t962 + t904 * t961 * t961 + t905 * t960 * t960,
-        t770 * t965 - s1_6 + t790 * t964 + t810 * t963 + t829 * t962 + t847 * t961
-            + t863 * t960 + t900 * t965 * t975 + t901 * t964 * t974 + t902 * t963 * t973
-            + t903 * t962 * t972 + t904 * t961 * t971 + t905 * t960 * t970,
-        t775 * t965 - s2_6 + t795 * t964 + t814 * t963 + t833 * t962 + t851 * t961
-            + t867 * t960 + t900 * t965 * t985 + t901 * t964 * t984 + t902 * t963 * t983
-            + t903 * t962 * t982 + t904 * t961 * t981 + t905 * t960 * t980,
-        t779 * t965 - s3_6 + t799 * t964 + t818 * t963 + t836 * t962 + t854 * t961
-            + t870 * t960 + t900 * t965 * t995 + t901 * t964 * t994 + t902 * t963 * t993
-            + t903 * t962 * t992 + t904 * t961 * t991 + t905 * t960 * t990,
-        t782 * t965 - s4_6 + t802 * t964 + t821 * t963 + t839 * t962 + t856 * t961
-            + t872 * t960 + t900 * t965 * t1005 + t901 * t964 * t1004
-            + t902 * t963 * t1003 + t903 * t962 * t1002 + t904 * t961 * t1001
-            + t905 * t960 * t1000,
-        t784 * t965 - s5_6 + t804 * t964 + t823 * t963 + t841 * t962 + dq6 * t857 * t961
-            + t873 * t960 + t900 * t965 * t1015 + t901 * t964 * t1014
-            + t902 * t963 * t1013 + t903 * t962 * t1012 + t904 * t961 * t1011
-            + t905 * t960 * t1010,
-        t785 * t965 - s6_6 + t805 * t964 + t824 * t963 + t842 * t962 + t858 * t961
-            + t900 * t965 * t1025 + t901 * t964 * t1024 + t902 * t963 * t1023
-            + t903 * t962 * t1022 + t904 * t961 * t1021 + t905 * t960 * t1020,
-        2.0 * t770 * t975 - 2.0 * s1_7 - p.q_weight[6] + 2.0 * t790 * t974
-            + 2.0 * t810 * t973 + 2.0 * t829 * t972 + 2.0 * t847 * t971
-            + 2.0 * t863 * t970 + t900 * t975 * t975 + t901 * t974 * t974
-            + t902 * t973 * t973 + t903 * t972 * t972 + t904 * t971 * t971
-            + t905 * t970 * t970,
-        t775 * t975 - s1_8 - s2_7 + t795 * t974 + t814 * t973 + t833 * t972 + t851 * t971
-            + t867 * t970 + t770 * t985 + t790 * t984 + t810 * t983 + t829 * t982
-            + t847 * t981 + t863 * t980 + t900 * t975 * t985 + t901 * t974 * t984
-            + t902 * t973 * t983 + t903 * t972 * t982 + t904 * t971 * t981
-            + t905 * t970 * t980,
-        t779 * t975 - s1_9 - s3_7 + t799 * t974 + t818 * t973 + t836 * t972 + t854 * t971
-            + t870 * t970 + t770 * t995 + t790 * t994 + t810 * t993 + t829 * t992
-            + t847 * t991 + t863 * t990 + t900 * t975 * t995 + t901 * t974 * t994
-            + t902 * t973 * t993 + t903 * t972 * t992 + t904 * t971 * t991
-            + t905 * t970 * t990,
-        t782 * t975 - s1_10 - s4_7 + t802 * t974 + t821 * t973 + t839 * t972
-            + t856 * t971 + t872 * t970 + t770 * t1005 + t790 * t1004 + t810 * t1003
-            + t829 * t1002 + t847 * t1001 + t863 * t1000 + t900 * t975 * t1005
-            + t901 * t974 * t1004 + t902 * t973 * t1003 + t903 * t972 * t1002
-            + t904 * t971 * t1001 + t905 * t970 * t1000,
-        t784 * t975 - s1_11 - s5_7 + t804 * t974 + t823 * t973 + t841 * t972
-            + dq6 * t857 * t971 + t873 * t970 + t770 * t1015 + t790 * t1014
-            + t810 * t1013 + t829 * t1012 + t847 * t1011 + t863 * t1010
-            + t900 * t975 * t1015 + t901 * t974 * t1014 + t902 * t973 * t1013
-            + t903 * t972 * t1012 + t904 * t971 * t1011 + t905 * t970 * t1010,
-        t785 * t975 - s1_12 - s6_7 + t805 * t974 + t824 * t973 + t842 * t972
-            + t858 * t971 + t770 * t1025 + t790 * t1024 + t810 * t1023 + t829 * t1022
-            + t847 * t1021 + t863 * t1020 + t900 * t975 * t1025 + t901 * t974 * t1024
-            + t902 * t973 * t1023 + t903 * t972 * t1022 + t904 * t971 * t1021
-            + t905 * t970 * t1020,
-        2.0 * t775 * t985 - 2.0 * s2_8 - p.q_weight[7] + 2.0 * t795 * t984
-            + 2.0 * t814 * t983 + 2.0 * t833 * t982 + 2.0 * t851 * t981
-            + 2.0 * t867 * t980 + t900 * t985 * t985 + t901 * t984 * t984
-            + t902 * t983 * t983 + t903 * t982 * t982 + t904 * t981 * t981
-            + t905 * t980 * t980,
-        t779 * t985 - s2_9 - s3_8 + t799 * t984 + t818 * t983 + t836 * t982 + t854 * t981
-            + t870 * t980 + t775 * t995 + t795 * t994 + t814 * t993 + t833 * t992
-            + t851 * t991 + t867 * t990 + t900 * t985 * t995 + t901 * t984 * t994
-            + t902 * t983 * t993 + t903 * t982 * t992 + t904 * t981 * t991
-            + t905 * t980 * t990,
-        t782 * t985 - s2_10 - s4_8 + t802 * t984 + t821 * t983 + t839 * t982
-            + t856 * t981 + t872 * t980 + t775 * t1005 + t795 * t1004 + t814 * t1003
-            + t833 * t1002 + t851 * t1001 + t867 * t1000 + t900 * t985 * t1005
-            + t901 * t984 * t1004 + t902 * t983 * t1003 + t903 * t982 * t1002
-            + t904 * t981 * t1001 + t905 * t980 * t1000,
-        t784 * t985 - s2_11 - s5_8 + t804 * t984 + t823 * t983 + t841 * t982
-            + dq6 * t857 * t981 + t873 * t980 + t775 * t1015 + t795 * t1014
-            + t814 * t1013 + t833 * t1012 + t851 * t1011 + t867 * t1010
-            + t900 * t985 * t1015 + t901 * t984 * t1014 + t902 * t983 * t1013
-            + t903 * t982 * t1012 + t904 * t981 * t1011 + t905 * t980 * t1010,
-        t785 * t985 - s2_12 - s6_8 + t805 * t984 + t824 * t983 + t842 * t982
-            + t858 * t981 + t775 * t1025 + t795 * t1024 + t814 * t1023 + t833 * t1022
-            + t851 * t1021 + t867 * t1020 + t900 * t985 * t1025 + t901 * t984 * t1024
-            + t902 * t983 * t1023 + t903 * t982 * t1022 + t904 * t981 * t1021
-            + t905 * t980 * t1020,
-        2.0 * t779 * t995 - 2.0 * s3_9 - p.q_weight[8] + 2.0 * t799 * t994
-            + 2.0 * t818 * t993 + 2.0 * t836 * t992 + 2.0 * t854 * t991
-            + 2.0 * t870 * t990 + t900 * t995 * t995 + t901 * t994 * t994
-            + t902 * t993 * t993 + t903 * t992 * t992 + t904 * t991 * t991
-            + t905 * t990 * t990,
-        t782 * t995 - s3_10 - s4_9 + t802 * t994 + t821 * t993 + t839 * t992
-            + t856 * t991 + t872 * t990 + t779 * t1005 + t799 * t1004 + t818 * t1003
-            + t836 * t1002 + t854 * t1001 + t870 * t1000 + t900 * t995 * t1005
-            + t901 * t994 * t1004 + t902 * t993 * t1003 + t903 * t992 * t1002
-            + t904 * t991 * t1001 + t905 * t990 * t1000,
-        t784 * t995 - s3_11 - s5_9 + t804 * t994 + t823 * t993 + t841 * t992
-            + dq6 * t857 * t991 + t873 * t990 + t779 * t1015 + t799 * t1014
-            + t818 * t1013 + t836 * t1012 + t854 * t1011 + t870 * t1010
-            + t900 * t995 * t1015 + t901 * t994 * t1014 + t902 * t993 * t1013
-            + t903 * t992 * t1012 + t904 * t991 * t1011 + t905 * t990 * t1010,
-        t785 * t995 - s3_12 - s6_9 + t805 * t994 + t824 * t993 + t842 * t992
-            + t858 * t991 + t779 * t1025 + t799 * t1024 + t818 * t1023 + t836 * t1022
-            + t854 * t1021 + t870 * t1020 + t900 * t995 * t1025 + t901 * t994 * t1024
-            + t902 * t993 * t1023 + t903 * t992 * t1022 + t904 * t991 * t1021
-            + t905 * t990 * t1020,
-        2.0 * t782 * t1005 - 2.0 * s4_10 - p.q_weight[9] + 2.0 * t802 * t1004
-            + 2.0 * t821 * t1003 + 2.0 * t839 * t1002 + 2.0 * t856 * t1001
-            + 2.0 * t872 * t1000 + t900 * t1005 * t1005 + t901 * t1004 * t1004
-            + t902 * t1003 * t1003 + t903 * t1002 * t1002 + t904 * t1001 * t1001
-            + t905 * t1000 * t1000,
-        t784 * t1005 - s4_11 - s5_10 + t804 * t1004 + t823 * t1003 + t841 * t1002
-            + dq6 * t857 * t1001 + t873 * t1000 + t782 * t1015 + t802 * t1014
-            + t821 * t1013 + t839 * t1012 + t856 * t1011 + t872 * t1010
-            + t900 * t1005 * t1015 + t901 * t1004 * t1014 + t902 * t1003 * t1013
-            + t903 * t1002 * t1012 + t904 * t1001 * t1011 + t905 * t1000 * t1010,
-        t785 * t1005 - s4_12 - s6_10 + t805 * t1004 + t824 * t1003 + t842 * t1002
-            + t858 * t1001 + t782 * t1025 + t802 * t1024 + t821 * t1023 + t839 * t1022
-            + t856 * t1021 + t872 * t1020 + t900 * t1005 * t1025 + t901 * t1004 * t1024
-            + t902 * t1003 * t1023 + t903 * t1002 * t1022 + t904 * t1001 * t1021
-            + t905 * t1000 * t1020,
-        2.0 * t784 * t1015 - 2.0 * s5_11 - p.q_weight[10] + 2.0 * t804 * t1014
-            + 2.0 * t823 * t1013 + 2.0 * t841 * t1012 + 2.0 * dq6 * t857 * t1011
-            + 2.0 * t873 * t1010 + t900 * t1015 * t1015 + t901 * t1014 * t1014
-            + t902 * t1013 * t1013 + t903 * t1012 * t1012 + t904 * t1011 * t1011
-            + t905 * t1010 * t1010,
-        t785 * t1015 - s5_12 - s6_11 + t805 * t1014 + t824 * t1013 + t842 * t1012
-            + t858 * t1011 + t784 * t1025 + t804 * t1024 + t823 * t1023 + t841 * t1022
-            + dq6 * t857 * t1021 + t873 * t1020 + t900 * t1015 * t1025
-            + t901 * t1014 * t1024 + t902 * t1013 * t1023 + t903 * t1012 * t1022
-            + t904 * t1011 * t1021 + t905 * t1010 * t1020,
-        2.0 * t785 * t1025 - 2.0 * s6_12 - p.q_weight[11] + 2.0 * t805 * t1024
-            + 2.0 * t824 * t1023 + 2.0 * t842 * t1022 + 2.0 * t858 * t1021
-            + t900 * t1025 * t1025 + t901 * t1024 * t1024 + t902 * t1023 * t1023
-            + t903 * t1022 * t1022 + t904 * t1021 * t1021 + t905 * t1020 * t1020,
+        t684 * t699 * t699 - p.q_weight[0] + t685 * t698 * t698 + t686 * t697 * t697
+            + t687 * t696 * t696 + t688 * t695 * t695 + t689 * t694 * t694,
+        t684 * t699 * t709 + t685 * t698 * t708 + t686 * t697 * t707 + t687 * t696 * t706
+            + t688 * t695 * t705 + t689 * t694 * t704,
+        t684 * t699 * t719 + t685 * t698 * t718 + t686 * t697 * t717 + t687 * t696 * t716
+            + t688 * t695 * t715 + t689 * t694 * t714,
+        t684 * t699 * t729 + t685 * t698 * t728 + t686 * t697 * t727 + t687 * t696 * t726
+            + t688 * t695 * t725 + t689 * t694 * t724,
+        t684 * t699 * t739 + t685 * t698 * t738 + t686 * t697 * t737 + t687 * t696 * t736
+            + t688 * t695 * t735 + t689 * t694 * t734,
+        t684 * t699 * t749 + t685 * t698 * t748 + t686 * t697 * t747 + t687 * t696 * t746
+            + t688 * t695 * t745 + t689 * t694 * t744,
+        t605 * t699 - s1_1 + t603 * t698 + t574 * t697 + t513 * t696 + t446 * t695
+            + t368 * t694 + t684 * t699 * t759 + t685 * t698 * t758 + t686 * t697 * t757
+            + t687 * t696 * t756 + t688 * t695 * t755 + t689 * t694 * t754,
+        t602 * t699 - s1_2 + t606 * t698 + t629 * t697 + t638 * t696 + t647 * t695
+            + t655 * t694 + t684 * t699 * t769 + t685 * t698 * t768 + t686 * t697 * t767
+            + t687 * t696 * t766 + t688 * t695 * t765 + t689 * t694 * t764,
+        t573 * t699 - s1_3 + t609 * t698 + t630 * t697 + t639 * t696 + t648 * t695
+            + t656 * t694 + t684 * t699 * t779 + t685 * t698 * t778 + t686 * t697 * t777
+            + t687 * t696 * t776 + t688 * t695 * t775 + t689 * t694 * t774,
+        t510 * t699 - s1_4 + t614 * t698 + t631 * t697 + t640 * t696 + t649 * t695
+            + t657 * t694 + t684 * t699 * t789 + t685 * t698 * t788 + t686 * t697 * t787
+            + t687 * t696 * t786 + t688 * t695 * t785 + t689 * t694 * t784,
+        t442 * t699 - s1_5 + t619 * t698 + t632 * t697 + t641 * t696 + dq6 * t61 * t695
+            + t658 * t694 + t684 * t699 * t799 + t685 * t698 * t798 + t686 * t697 * t797
+            + t687 * t696 * t796 + t688 * t695 * t795 + t689 * t694 * t794,
+        t362 * t699 - s1_6 + t624 * t698 + t633 * t697 + t642 * t696 + t650 * t695
+            + t684 * t699 * t809 + t685 * t698 * t808 + t686 * t697 * t807
+            + t687 * t696 * t806 + t688 * t695 * t805 + t689 * t694 * t804,
+        t684 * t709 * t709 - p.q_weight[1] + t685 * t708 * t708 + t686 * t707 * t707
+            + t687 * t706 * t706 + t688 * t705 * t705 + t689 * t704 * t704,
+        t684 * t709 * t719 + t685 * t708 * t718 + t686 * t707 * t717 + t687 * t706 * t716
+            + t688 * t705 * t715 + t689 * t704 * t714,
+        t684 * t709 * t729 + t685 * t708 * t728 + t686 * t707 * t727 + t687 * t706 * t726
+            + t688 * t705 * t725 + t689 * t704 * t724,
+        t684 * t709 * t739 + t685 * t708 * t738 + t686 * t707 * t737 + t687 * t706 * t736
+            + t688 * t705 * t735 + t689 * t704 * t734,
+        t684 * t709 * t749 + t685 * t708 * t748 + t686 * t707 * t747 + t687 * t706 * t746
+            + t688 * t705 * t745 + t689 * t704 * t744,
+        t605 * t709 - s1_2 + t603 * t708 + t574 * t707 + t513 * t706 + t446 * t705
+            + t368 * t704 + t684 * t709 * t759 + t685 * t708 * t758 + t686 * t707 * t757
+            + t687 * t706 * t756 + t688 * t705 * t755 + t689 * t704 * t754,
+        t602 * t709 - s2_2 + t606 * t708 + t629 * t707 + t638 * t706 + t647 * t705
+            + t655 * t704 + t684 * t709 * t769 + t685 * t708 * t768 + t686 * t707 * t767
+            + t687 * t706 * t766 + t688 * t705 * t765 + t689 * t704 * t764,
+        t573 * t709 - s2_3 + t609 * t708 + t630 * t707 + t639 * t706 + t648 * t705
+            + t656 * t704 + t684 * t709 * t779 + t685 * t708 * t778 + t686 * t707 * t777
+            + t687 * t706 * t776 + t688 * t705 * t775 + t689 * t704 * t774,
+        t510 * t709 - s2_4 + t614 * t708 + t631 * t707 + t640 * t706 + t649 * t705
+            + t657 * t704 + t684 * t709 * t789 + t685 * t708 * t788 + t686 * t707 * t787
+            + t687 * t706 * t786 + t688 * t705 * t785 + t689 * t704 * t784,
+        t442 * t709 - s2_5 + t619 * t708 + t632 * t707 + t641 * t706 + dq6 * t61 * t705
+            + t658 * t704 + t684 * t709 * t799 + t685 * t708 * t798 + t686 * t707 * t797
+            + t687 * t706 * t796 + t688 * t705 * t795 + t689 * t704 * t794,
+        t362 * t709 - s2_6 + t624 * t708 + t633 * t707 + t642 * t706 + t650 * t705
+            + t684 * t709 * t809 + t685 * t708 * t808 + t686 * t707 * t807
+            + t687 * t706 * t806 + t688 * t705 * t805 + t689 * t704 * t804,
+        t684 * t719 * t719 - p.q_weight[2] + t685 * t718 * t718 + t686 * t717 * t717
+            + t687 * t716 * t716 + t688 * t715 * t715 + t689 * t714 * t714,
+        t684 * t719 * t729 + t685 * t718 * t728 + t686 * t717 * t727 + t687 * t716 * t726
+            + t688 * t715 * t725 + t689 * t714 * t724,
+        t684 * t719 * t739 + t685 * t718 * t738 + t686 * t717 * t737 + t687 * t716 * t736
+            + t688 * t715 * t735 + t689 * t714 * t734,
+        t684 * t719 * t749 + t685 * t718 * t748 + t686 * t717 * t747 + t687 * t716 * t746
+            + t688 * t715 * t745 + t689 * t714 * t744,
+        t605 * t719 - s1_3 + t603 * t718 + t574 * t717 + t513 * t716 + t446 * t715
+            + t368 * t714 + t684 * t719 * t759 + t685 * t718 * t758 + t686 * t717 * t757
+            + t687 * t716 * t756 + t688 * t715 * t755 + t689 * t714 * t754,
+        t602 * t719 - s2_3 + t606 * t718 + t629 * t717 + t638 * t716 + t647 * t715
+            + t655 * t714 + t684 * t719 * t769 + t685 * t718 * t768 + t686 * t717 * t767
+            + t687 * t716 * t766 + t688 * t715 * t765 + t689 * t714 * t764,
+        t573 * t719 - s3_3 + t609 * t718 + t630 * t717 + t639 * t716 + t648 * t715
+            + t656 * t714 + t684 * t719 * t779 + t685 * t718 * t778 + t686 * t717 * t777
+            + t687 * t716 * t776 + t688 * t715 * t775 + t689 * t714 * t774,
+        t510 * t719 - s3_4 + t614 * t718 + t631 * t717 + t640 * t716 + t649 * t715
+            + t657 * t714 + t684 * t719 * t789 + t685 * t718 * t788 + t686 * t717 * t787
+            + t687 * t716 * t786 + t688 * t715 * t785 + t689 * t714 * t784,
+        t442 * t719 - s3_5 + t619 * t718 + t632 * t717 + t641 * t716 + dq6 * t61 * t715
+            + t658 * t714 + t684 * t719 * t799 + t685 * t718 * t798 + t686 * t717 * t797
+            + t687 * t716 * t796 + t688 * t715 * t795 + t689 * t714 * t794,
+        t362 * t719 - s3_6 + t624 * t718 + t633 * t717 + t642 * t716 + t650 * t715
+            + t684 * t719 * t809 + t685 * t718 * t808 + t686 * t717 * t807
+            + t687 * t716 * t806 + t688 * t715 * t805 + t689 * t714 * t804,
+        t684 * t729 * t729 - p.q_weight[3] + t685 * t728 * t728 + t686 * t727 * t727
+            + t687 * t726 * t726 + t688 * t725 * t725 + t689 * t724 * t724,
+        t684 * t729 * t739 + t685 * t728 * t738 + t686 * t727 * t737 + t687 * t726 * t736
+            + t688 * t725 * t735 + t689 * t724 * t734,
+        t684 * t729 * t749 + t685 * t728 * t748 + t686 * t727 * t747 + t687 * t726 * t746
+            + t688 * t725 * t745 + t689 * t724 * t744,
+        t605 * t729 - s1_4 + t603 * t728 + t574 * t727 + t513 * t726 + t446 * t725
+            + t368 * t724 + t684 * t729 * t759 + t685 * t728 * t758 + t686 * t727 * t757
+            + t687 * t726 * t756 + t688 * t725 * t755 + t689 * t724 * t754,
+        t602 * t729 - s2_4 + t606 * t728 + t629 * t727 + t638 * t726 + t647 * t725
+            + t655 * t724 + t684 * t729 * t769 + t685 * t728 * t768 + t686 * t727 * t767
+            + t687 * t726 * t766 + t688 * t725 * t765 + t689 * t724 * t764,
+        t573 * t729 - s3_4 + t609 * t728 + t630 * t727 + t639 * t726 + t648 * t725
+            + t656 * t724 + t684 * t729 * t779 + t685 * t728 * t778 + t686 * t727 * t777
+            + t687 * t726 * t776 + t688 * t725 * t775 + t689 * t724 * t774,
+        t510 * t729 - s4_4 + t614 * t728 + t631 * t727 + t640 * t726 + t649 * t725
+            + t657 * t724 + t684 * t729 * t789 + t685 * t728 * t788 + t686 * t727 * t787
+            + t687 * t726 * t786 + t688 * t725 * t785 + t689 * t724 * t784,
+        t442 * t729 - s4_5 + t619 * t728 + t632 * t727 + t641 * t726 + dq6 * t61 * t725
+            + t658 * t724 + t684 * t729 * t799 + t685 * t728 * t798 + t686 * t727 * t797
+            + t687 * t726 * t796 + t688 * t725 * t795 + t689 * t724 * t794,
+        t362 * t729 - s4_6 + t624 * t728 + t633 * t727 + t642 * t726 + t650 * t725
+            + t684 * t729 * t809 + t685 * t728 * t808 + t686 * t727 * t807
+            + t687 * t726 * t806 + t688 * t725 * t805 + t689 * t724 * t804,
+        t684 * t739 * t739 - p.q_weight[4] + t685 * t738 * t738 + t686 * t737 * t737
+            + t687 * t736 * t736 + t688 * t735 * t735 + t689 * t734 * t734,
+        t684 * t739 * t749 + t685 * t738 * t748 + t686 * t737 * t747 + t687 * t736 * t746
+            + t688 * t735 * t745 + t689 * t734 * t744,
+        t605 * t739 - s1_5 + t603 * t738 + t574 * t737 + t513 * t736 + t446 * t735
+            + t368 * t734 + t684 * t739 * t759 + t685 * t738 * t758 + t686 * t737 * t757
+            + t687 * t736 * t756 + t688 * t735 * t755 + t689 * t734 * t754,
+        t602 * t739 - s2_5 + t606 * t738 + t629 * t737 + t638 * t736 + t647 * t735
+            + t655 * t734 + t684 * t739 * t769 + t685 * t738 * t768 + t686 * t737 * t767
+            + t687 * t736 * t766 + t688 * t735 * t765 + t689 * t734 * t764,
+        t573 * t739 - s3_5 + t609 * t738 + t630 * t737 + t639 * t736 + t648 * t735
+            + t656 * t734 + t684 * t739 * t779 + t685 * t738 * t778 + t686 * t737 * t777
+            + t687 * t736 * t776 + t688 * t735 * t775 + t689 * t734 * t774,
+        t510 * t739 - s4_5 + t614 * t738 + t631 * t737 + t640 * t736 + t649 * t735
+            + t657 * t734 + t684 * t739 * t789 + t685 * t738 * t788 + t686 * t737 * t787
+            + t687 * t736 * t786 + t688 * t735 * t785 + t689 * t734 * t784,
+        t442 * t739 - s5_5 + t619 * t738 + t632 * t737 + t641 * t736 + dq6 * t61 * t735
+            + t658 * t734 + t684 * t739 * t799 + t685 * t738 * t798 + t686 * t737 * t797
+            + t687 * t736 * t796 + t688 * t735 * t795 + t689 * t734 * t794,
+        t362 * t739 - s5_6 + t624 * t738 + t633 * t737 + t642 * t736 + t650 * t735
+            + t684 * t739 * t809 + t685 * t738 * t808 + t686 * t737 * t807
+            + t687 * t736 * t806 + t688 * t735 * t805 + t689 * t734 * t804,
+        t684 * t749 * t749 - p.q_weight[5] + t685 * t748 * t748 + t686 * t747 * t747
+            + t687 * t746 * t746 + t688 * t745 * t745 + t689 * t744 * t744,
+        t605 * t749 - s1_6 + t603 * t748 + t574 * t747 + t513 * t746 + t446 * t745
+            + t368 * t744 + t684 * t749 * t759 + t685 * t748 * t758 + t686 * t747 * t757
+            + t687 * t746 * t756 + t688 * t745 * t755 + t689 * t744 * t754,
+        t602 * t749 - s2_6 + t606 * t748 + t629 * t747 + t638 * t746 + t647 * t745
+            + t655 * t744 + t684 * t749 * t769 + t685 * t748 * t768 + t686 * t747 * t767
+            + t687 * t746 * t766 + t688 * t745 * t765 + t689 * t744 * t764,
+        t573 * t749 - s3_6 + t609 * t748 + t630 * t747 + t639 * t746 + t648 * t745
+            + t656 * t744 + t684 * t749 * t779 + t685 * t748 * t778 + t686 * t747 * t777
+            + t687 * t746 * t776 + t688 * t745 * t775 + t689 * t744 * t774,
+        t510 * t749 - s4_6 + t614 * t748 + t631 * t747 + t640 * t746 + t649 * t745
+            + t657 * t744 + t684 * t749 * t789 + t685 * t748 * t788 + t686 * t747 * t787
+            + t687 * t746 * t786 + t688 * t745 * t785 + t689 * t744 * t784,
+        t442 * t749 - s5_6 + t619 * t748 + t632 * t747 + t641 * t746 + dq6 * t61 * t745
+            + t658 * t744 + t684 * t749 * t799 + t685 * t748 * t798 + t686 * t747 * t797
+            + t687 * t746 * t796 + t688 * t745 * t795 + t689 * t744 * t794,
+        t362 * t749 - s6_6 + t624 * t748 + t633 * t747 + t642 * t746 + t650 * t745
+            + t684 * t749 * t809 + t685 * t748 * t808 + t686 * t747 * t807
+            + t687 * t746 * t806 + t688 * t745 * t805 + t689 * t744 * t804,
+        2.0 * t605 * t759 - 2.0 * s1_7 - p.q_weight[6] + 2.0 * t603 * t758
+            + 2.0 * t574 * t757 + 2.0 * t513 * t756 + 2.0 * t446 * t755
+            + 2.0 * t368 * t754 + t684 * t759 * t759 + t685 * t758 * t758
+            + t686 * t757 * t757 + t687 * t756 * t756 + t688 * t755 * t755
+            + t689 * t754 * t754,
+        t602 * t759 - s1_8 - s2_7 + t606 * t758 + t629 * t757 + t638 * t756 + t647 * t755
+            + t655 * t754 + t605 * t769 + t603 * t768 + t574 * t767 + t513 * t766
+            + t446 * t765 + t368 * t764 + t684 * t759 * t769 + t685 * t758 * t768
+            + t686 * t757 * t767 + t687 * t756 * t766 + t688 * t755 * t765
+            + t689 * t754 * t764,
+        t573 * t759 - s1_9 - s3_7 + t609 * t758 + t630 * t757 + t639 * t756 + t648 * t755
+            + t656 * t754 + t605 * t779 + t603 * t778 + t574 * t777 + t513 * t776
+            + t446 * t775 + t368 * t774 + t684 * t759 * t779 + t685 * t758 * t778
+            + t686 * t757 * t777 + t687 * t756 * t776 + t688 * t755 * t775
+            + t689 * t754 * t774,
+        t510 * t759 - s1_10 - s4_7 + t614 * t758 + t631 * t757 + t640 * t756
+            + t649 * t755 + t657 * t754 + t605 * t789 + t603 * t788 + t574 * t787
+            + t513 * t786 + t446 * t785 + t368 * t784 + t684 * t759 * t789
+            + t685 * t758 * t788 + t686 * t757 * t787 + t687 * t756 * t786
+            + t688 * t755 * t785 + t689 * t754 * t784,
+        t442 * t759 - s1_11 - s5_7 + t619 * t758 + t632 * t757 + t641 * t756
+            + dq6 * t61 * t755 + t658 * t754 + t605 * t799 + t603 * t798 + t574 * t797
+            + t513 * t796 + t446 * t795 + t368 * t794 + t684 * t759 * t799
+            + t685 * t758 * t798 + t686 * t757 * t797 + t687 * t756 * t796
+            + t688 * t755 * t795 + t689 * t754 * t794,
+        t362 * t759 - s1_12 - s6_7 + t624 * t758 + t633 * t757 + t642 * t756
+            + t650 * t755 + t605 * t809 + t603 * t808 + t574 * t807 + t513 * t806
+            + t446 * t805 + t368 * t804 + t684 * t759 * t809 + t685 * t758 * t808
+            + t686 * t757 * t807 + t687 * t756 * t806 + t688 * t755 * t805
+            + t689 * t754 * t804,
+        2.0 * t602 * t769 - 2.0 * s2_8 - p.q_weight[7] + 2.0 * t606 * t768
+            + 2.0 * t629 * t767 + 2.0 * t638 * t766 + 2.0 * t647 * t765
+            + 2.0 * t655 * t764 + t684 * t769 * t769 + t685 * t768 * t768
+            + t686 * t767 * t767 + t687 * t766 * t766 + t688 * t765 * t765
+            + t689 * t764 * t764,
+        t573 * t769 - s2_9 - s3_8 + t609 * t768 + t630 * t767 + t639 * t766 + t648 * t765
+            + t656 * t764 + t602 * t779 + t606 * t778 + t629 * t777 + t638 * t776
+            + t647 * t775 + t655 * t774 + t684 * t769 * t779 + t685 * t768 * t778
+            + t686 * t767 * t777 + t687 * t766 * t776 + t688 * t765 * t775
+            + t689 * t764 * t774,
+        t510 * t769 - s2_10 - s4_8 + t614 * t768 + t631 * t767 + t640 * t766
+            + t649 * t765 + t657 * t764 + t602 * t789 + t606 * t788 + t629 * t787
+            + t638 * t786 + t647 * t785 + t655 * t784 + t684 * t769 * t789
+            + t685 * t768 * t788 + t686 * t767 * t787 + t687 * t766 * t786
+            + t688 * t765 * t785 + t689 * t764 * t784,
+        t442 * t769 - s2_11 - s5_8 + t619 * t768 + t632 * t767 + t641 * t766
+            + dq6 * t61 * t765 + t658 * t764 + t602 * t799 + t606 * t798 + t629 * t797
+            + t638 * t796 + t647 * t795 + t655 * t794 + t684 * t769 * t799
+            + t685 * t768 * t798 + t686 * t767 * t797 + t687 * t766 * t796
+            + t688 * t765 * t795 + t689 * t764 * t794,
+        t362 * t769 - s2_12 - s6_8 + t624 * t768 + t633 * t767 + t642 * t766
+            + t650 * t765 + t602 * t809 + t606 * t808 + t629 * t807 + t638 * t806
+            + t647 * t805 + t655 * t804 + t684 * t769 * t809 + t685 * t768 * t808
+            + t686 * t767 * t807 + t687 * t766 * t806 + t688 * t765 * t805
+            + t689 * t764 * t804,
+        2.0 * t573 * t779 - 2.0 * s3_9 - p.q_weight[8] + 2.0 * t609 * t778
+            + 2.0 * t630 * t777 + 2.0 * t639 * t776 + 2.0 * t648 * t775
+            + 2.0 * t656 * t774 + t684 * t779 * t779 + t685 * t778 * t778
+            + t686 * t777 * t777 + t687 * t776 * t776 + t688 * t775 * t775
+            + t689 * t774 * t774,
+        t510 * t779 - s3_10 - s4_9 + t614 * t778 + t631 * t777 + t640 * t776
+            + t649 * t775 + t657 * t774 + t573 * t789 + t609 * t788 + t630 * t787
+            + t639 * t786 + t648 * t785 + t656 * t784 + t684 * t779 * t789
+            + t685 * t778 * t788 + t686 * t777 * t787 + t687 * t776 * t786
+            + t688 * t775 * t785 + t689 * t774 * t784,
+        t442 * t779 - s3_11 - s5_9 + t619 * t778 + t632 * t777 + t641 * t776
+            + dq6 * t61 * t775 + t658 * t774 + t573 * t799 + t609 * t798 + t630 * t797
+            + t639 * t796 + t648 * t795 + t656 * t794 + t684 * t779 * t799
+            + t685 * t778 * t798 + t686 * t777 * t797 + t687 * t776 * t796
+            + t688 * t775 * t795 + t689 * t774 * t794,
+        t362 * t779 - s3_12 - s6_9 + t624 * t778 + t633 * t777 + t642 * t776
+            + t650 * t775 + t573 * t809 + t609 * t808 + t630 * t807 + t639 * t806
+            + t648 * t805 + t656 * t804 + t684 * t779 * t809 + t685 * t778 * t808
+            + t686 * t777 * t807 + t687 * t776 * t806 + t688 * t775 * t805
+            + t689 * t774 * t804,
+        2.0 * t510 * t789 - 2.0 * s4_10 - p.q_weight[9] + 2.0 * t614 * t788
+            + 2.0 * t631 * t787 + 2.0 * t640 * t786 + 2.0 * t649 * t785
+            + 2.0 * t657 * t784 + t684 * t789 * t789 + t685 * t788 * t788
+            + t686 * t787 * t787 + t687 * t786 * t786 + t688 * t785 * t785
+            + t689 * t784 * t784,
+        t442 * t789 - s4_11 - s5_10 + t619 * t788 + t632 * t787 + t641 * t786
+            + dq6 * t61 * t785 + t658 * t784 + t510 * t799 + t614 * t798 + t631 * t797
+            + t640 * t796 + t649 * t795 + t657 * t794 + t684 * t789 * t799
+            + t685 * t788 * t798 + t686 * t787 * t797 + t687 * t786 * t796
+            + t688 * t785 * t795 + t689 * t784 * t794,
+        t362 * t789 - s4_12 - s6_10 + t624 * t788 + t633 * t787 + t642 * t786
+            + t650 * t785 + t510 * t809 + t614 * t808 + t631 * t807 + t640 * t806
+            + t649 * t805 + t657 * t804 + t684 * t789 * t809 + t685 * t788 * t808
+            + t686 * t787 * t807 + t687 * t786 * t806 + t688 * t785 * t805
+            + t689 * t784 * t804,
+        2.0 * t442 * t799 - 2.0 * s5_11 - p.q_weight[10] + 2.0 * t619 * t798
+            + 2.0 * t632 * t797 + 2.0 * t641 * t796 + 2.0 * dq6 * t61 * t795
+            + 2.0 * t658 * t794 + t684 * t799 * t799 + t685 * t798 * t798
+            + t686 * t797 * t797 + t687 * t796 * t796 + t688 * t795 * t795
+            + t689 * t794 * t794,
+        t362 * t799 - s5_12 - s6_11 + t624 * t798 + t633 * t797 + t642 * t796
+            + t650 * t795 + t442 * t809 + t619 * t808 + t632 * t807 + t641 * t806
+            + dq6 * t61 * t805 + t658 * t804 + t684 * t799 * t809 + t685 * t798 * t808
+            + t686 * t797 * t807 + t687 * t796 * t806 + t688 * t795 * t805
+            + t689 * t794 * t804,
+        2.0 * t362 * t809 - 2.0 * s6_12 - p.q_weight[11] + 2.0 * t624 * t808
+            + 2.0 * t633 * t807 + 2.0 * t642 * t806 + 2.0 * t650 * t805
+            + t684 * t809 * t809 + t685 * t808 * t808 + t686 * t807 * t807
+            + t687 * t806 * t806 + t688 * t805 * t805 + t689 * t804 * t804,
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -7955,393 +5873,368 @@ pub fn control(
     let s11_11 = s[75];
     let s11_12 = s[76];
     let s12_12 = s[77];
-    let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = t0 * t2 - t1 * t3;
-    let t11 = p.o3x * t0;
-    let t12 = -t0 * t3 - t1 * t2;
-    let t13 = p.o3x * t1;
-    let t14 = t0 * t2 * t4 - t0 * t3 * t5 - t1 * t2 * t5 - t1 * t3 * t4;
-    let t15 = t0 * t2 * t5;
-    let t16 = t0 * t3 * t4;
-    let t17 = t1 * t2 * t4;
-    let t18 = t1 * t3 * t5;
-    let t19 = t15 + t16 + t17 - t18;
-    let t20 = p.o4x * t0 * t2;
-    let t21 = p.o4x * t1 * t3;
-    let t22 = p.o4z * t0 * t3;
-    let t23 = p.o4z * t1 * t2;
-    let t24 = t11 + t20 - t21 + t22 + t23;
-    let t25 = t18 - t15 - t16 - t17;
-    let t26 = p.o4x * t0 * t3;
-    let t27 = p.o4x * t1 * t2;
-    let t28 = p.o4z * t0 * t2;
-    let t29 = p.o4z * t1 * t3;
-    let t30 = p.o2z - t13 - t26 - t27 + t28 - t29;
-    let t31 = t0 * t2 * t4 * t6 - t0 * t3 * t5 * t6 - t1 * t2 * t5 * t6
-        - t1 * t3 * t4 * t6;
-    let t32 = p.o5x * t0 * t2 * t4;
-    let t33 = p.o5x * t0 * t3 * t5;
-    let t34 = p.o5x * t1 * t2 * t5;
-    let t35 = p.o5x * t1 * t3 * t4;
-    let t36 = t11 + t20 - t21 + t22 + t23 + t32 - t33 - t34 - t35;
-    let t37 = t1 * t3 * t5 * t6 - t0 * t2 * t5 * t6 - t0 * t3 * t4 * t6
-        - t1 * t2 * t4 * t6;
-    let t38 = t0 * t2 * t5 * t7 + t0 * t3 * t4 * t7 + t1 * t2 * t4 * t7
-        - t1 * t3 * t5 * t7;
-    let t39 = p.o5x * t0 * t2 * t5;
-    let t40 = p.o5x * t0 * t3 * t4;
-    let t41 = p.o5x * t1 * t2 * t4;
-    let t42 = p.o5x * t1 * t3 * t5;
-    let t43 = p.o2z - t13 - t26 - t27 + t28 - t29 - t39 - t40 - t41 + t42;
-    let t44 = p.o3x + p.o4x * t2 + p.o4z * t3 + p.o5x * t2 * t4 - p.o5x * t3 * t5
-        + p.o6x * t2 * t4 * t6 - p.o6x * t3 * t5 * t6;
-    let t45 = p.o4z * t2 - p.o4x * t3 - p.o5x * t2 * t5 - p.o5x * t3 * t4
-        - p.o6x * t2 * t5 * t6 - p.o6x * t3 * t4 * t6;
-    let t46 = t11 + t20 - t21 + t22 + t23 + t32 - t33 - t34 - t35
-        + p.o6x * t0 * t2 * t4 * t6 - p.o6x * t0 * t3 * t5 * t6
-        - p.o6x * t1 * t2 * t5 * t6 - p.o6x * t1 * t3 * t4 * t6;
-    let t47 = t0 * t2 * t4 * t9 + t0 * t2 * t5 * t7 * t8 + t0 * t3 * t4 * t7 * t8
-        - t0 * t3 * t5 * t9 + t1 * t2 * t4 * t7 * t8 - t1 * t2 * t5 * t9
-        - t1 * t3 * t4 * t9 - t1 * t3 * t5 * t7 * t8;
-    let t48 = t0 * t2 * t4 * t8 - t0 * t2 * t5 * t7 * t9 - t0 * t3 * t4 * t7 * t9
-        - t0 * t3 * t5 * t8 - t1 * t2 * t4 * t7 * t9 - t1 * t2 * t5 * t8
-        - t1 * t3 * t4 * t8 + t1 * t3 * t5 * t7 * t9;
-    let t49 = p.o2z - t13 - t26 - t27 + t28 - t29 - t39 - t40 - t41 + t42
-        - p.o6x * t0 * t2 * t5 * t6 - p.o6x * t0 * t3 * t4 * t6
-        - p.o6x * t1 * t2 * t4 * t6 + p.o6x * t1 * t3 * t5 * t6;
-    let t50 = p.c2x * t0 + p.c2z * t1;
-    let t51 = p.c3y * t1 * t3 - p.c3y * t0 * t2;
-    let t52 = t11 + p.c3x * t0 * t2 - p.c3x * t1 * t3 + p.c3z * t0 * t3
-        + p.c3z * t1 * t2;
-    let t53 = -p.c3y * t0 * t3 - p.c3y * t1 * t2;
-    let t54 = p.c3z + p.o3x * t3;
-    let t55 = -p.c3x - p.o3x * t2;
-    let t56 = p.i3xy * t12;
-    let t57 = p.i3yz * t10;
-    let t58 = p.c4y * t0 * t3 * t5 - p.c4y * t0 * t2 * t4 + p.c4y * t1 * t2 * t5
-        + p.c4y * t1 * t3 * t4;
-    let t59 = t14 * (p.c4x + t14 * t24 + t25 * t30)
-        - t25 * (p.c4z + t19 * t24 + t14 * t30);
-    let t60 = p.c4y * t1 * t3 * t5 - p.c4y * t0 * t2 * t5 - p.c4y * t0 * t3 * t4
-        - p.c4y * t1 * t2 * t4;
-    let t61 = p.o3x * t2 * t4;
-    let t62 = p.o3x * t3 * t5;
-    let t63 = p.o4x * t4;
-    let t64 = p.o4z * t5;
-    let t65 = p.o4x * t5;
-    let t66 = p.o4z * t4;
-    let t67 = p.c4z + p.o3x * t2 * t5 + p.o3x * t3 * t4 + t65 + t66;
-    let t68 = t62 - p.c4x - t61 - t63 + t64;
-    let t69 = p.c4z + t65 + t66;
-    let t70 = t64 - p.c4x - t63;
-    let t71 = p.i4xy * t25;
-    let t72 = p.i4yz * t14;
-    let t73 = (t0 * t3 * t5 * t7 - t0 * t2 * t4 * t7 + t1 * t2 * t5 * t7
-        + t1 * t3 * t4 * t7) * t36 + t38 * t43;
-    let t74 = p.c5x + t31 * t36 + t37 * t43;
-    let t75 = p.c5z + t19 * t36 + t14 * t43;
-    let t76 = t38 * t75 - t14 * t73;
-    let t77 = t14 * t74 - t37 * t75;
-    let t78 = t37 * t73 - t38 * t74;
-    let t79 = p.o4x * t5 * t6;
-    let t80 = p.o4z * t4 * t6;
-    let t81 = p.c5z * t6;
-    let t82 = p.o3x * t2 * t5 * t6 + p.o3x * t3 * t4 * t6 + t79 + t80 + t81;
-    let t83 = p.o4x * t5 * t7;
-    let t84 = p.o4z * t4 * t7;
-    let t85 = p.c5z * t7;
-    let t86 = -p.o3x * t2 * t5 * t7 - p.o3x * t3 * t4 * t7 - t83 - t84 - t85;
-    let t87 = p.c5x * t6;
-    let t88 = t62 - p.o5x - t61 - t63 + t64 - t87;
-    let t89 = t79 + t80 + t81;
-    let t90 = -t83 - t84 - t85;
-    let t91 = t64 - p.o5x - t63 - t87;
-    let t92 = -p.o5x - t87;
-    let t93 = p.i5xz * t37;
-    let t94 = p.i5yz * t38;
-    let t95 = p.i5zz * t14;
-    let t96 = p.i5xx * t7 + p.i5xy * t6;
-    let t97 = p.i5xy * t7 + p.i5yy * t6;
-    let t98 = p.i5xz * t7;
-    let t99 = p.i5yz * t6;
-    let t100 = t37 * t96;
-    let t101 = t38 * t97;
-    let t102 = t14 * (t98 + t99);
-    let t103 = t7 * t96;
-    let t104 = t6 * t97;
-    let t105 = p.o6x * t7 * t7;
-    let t106 = p.o6x * t6 * t7 * t8;
-    let t107 = p.o6x * t6 * t7 * t9;
-    let t108 = p.c6x + t31 * t46 + t105 + t37 * t49;
-    let t109 = p.c6y
-        + (t0 * t2 * t5 * t9 - t0 * t2 * t4 * t7 * t8 + t0 * t3 * t4 * t9
-            + t0 * t3 * t5 * t7 * t8 + t1 * t2 * t4 * t9 + t1 * t2 * t5 * t7 * t8
-            + t1 * t3 * t4 * t7 * t8 - t1 * t3 * t5 * t9) * t46 + t106 + t47 * t49;
-    let t110 = p.c6z
-        + (t0 * t2 * t4 * t7 * t9 + t0 * t2 * t5 * t8 + t0 * t3 * t4 * t8
-            - t0 * t3 * t5 * t7 * t9 + t1 * t2 * t4 * t8 - t1 * t2 * t5 * t7 * t9
-            - t1 * t3 * t4 * t7 * t9 - t1 * t3 * t5 * t8) * t46 - t107 + t48 * t49;
-    let t111 = t47 * t110 - t48 * t109;
-    let t112 = t48 * t108 - t37 * t110;
-    let t113 = t37 * t109 - t47 * t108;
-    let t114 = p.c6x + t105 + (t2 * t4 * t6 - t3 * t5 * t6) * t44
-        + (-t3 * t4 * t6 - t2 * t5 * t6) * t45;
-    let t115 = p.c6y + t106
-        + (t2 * t5 * t9 - t2 * t4 * t7 * t8 + t3 * t4 * t9 + t3 * t5 * t7 * t8) * t44
-        + (t2 * t4 * t9 + t2 * t5 * t7 * t8 + t3 * t4 * t7 * t8 - t3 * t5 * t9) * t45;
-    let t116 = p.c6z - t107
-        + (t2 * t4 * t7 * t9 + t2 * t5 * t8 + t3 * t4 * t8 - t3 * t5 * t7 * t9) * t44
-        + (t2 * t4 * t8 - t2 * t5 * t7 * t9 - t3 * t4 * t7 * t9 - t3 * t5 * t8) * t45;
-    let t117 = t6 * t8 * t116 + t6 * t9 * t115;
-    let t118 = -t6 * t9 * t114 - t7 * t116;
-    let t119 = t7 * t115 - t6 * t8 * t114;
-    let t120 = p.c6y * t6 * t9;
-    let t121 = p.c6z * t6 * t8;
-    let t122 = t79 + t80 + t120 + t121;
-    let t123 = p.o5x * t9;
-    let t124 = p.o6x * t6 * t9;
-    let t125 = p.c6x * t6 * t9;
-    let t126 = p.c6z * t7;
-    let t127 = p.o4z * t5 * t9 - p.o4x * t4 * t9 - p.o4x * t5 * t7 * t8
-        - p.o4z * t4 * t7 * t8 - t123 - t124 - t125 - t126;
-    let t128 = p.o5x * t8;
-    let t129 = p.o6x * t6 * t8;
-    let t130 = p.c6x * t6 * t8;
-    let t131 = p.c6y * t7;
-    let t132 = p.o4x * t5 * t7 * t9 - p.o4x * t4 * t8 + p.o4z * t4 * t7 * t9
-        + p.o4z * t5 * t8 - t128 - t129 - t130 + t131;
-    let t133 = t120 + t121;
-    let t134 = -t123 - t124 - t125 - t126;
-    let t135 = t131 - t128 - t129 - t130;
-    let t136 = p.o6x + p.c6x;
-    let t137 = p.c6z * t9;
-    let t138 = p.c6y * t8;
-    let t139 = t137 - t138;
-    let t140 = p.o6x * t8 + p.c6x * t8;
-    let t141 = -p.o6x * t9 - p.c6x * t9;
-    let t142 = p.i6xx * t37;
-    let t143 = p.i6xy * t47;
-    let t144 = p.i6xz * t48;
-    let t145 = p.i6xx * t7;
-    let t146 = p.i6xy * t6 * t8;
-    let t147 = p.i6xz * t6 * t9;
-    let t148 = t145 + t146 - t147;
-    let t149 = p.i6xy * t7 + p.i6yy * t6 * t8 - p.i6yz * t6 * t9;
-    let t150 = p.i6xz * t7 + p.i6yz * t6 * t8 - p.i6zz * t6 * t9;
-    let t151 = p.i6xy * t9;
-    let t152 = p.i6xz * t8;
-    let t153 = t151 + t152;
-    let t154 = p.i6yy * t9 + p.i6yz * t8;
-    let t155 = p.i6yz * t9 + p.i6zz * t8;
-    let t156 = t37 * t148;
-    let t157 = t47 * t149;
-    let t158 = t48 * t150;
-    let t159 = t7 * t148;
-    let t160 = t6 * t8 * t149;
-    let t161 = t6 * t9 * t150;
-    let t162 = t7 * t153;
-    let t163 = t6 * t8 * t154;
-    let t164 = t6 * t9 * t155;
-    let t165 = p.c6z * p.c6z;
-    let t166 = p.c6y * p.c6y;
-    let t167 = p.c6y * t9;
-    let t168 = p.c6z * t8;
-    let t169 = -t167 - t168;
-    let t170 = t138 - t137;
-    let t171 = -p.o6x - p.c6x;
-    let t172 = t167 + t168;
-    let t173 = p.m4 * p.c4x;
-    let t174 = p.m4 * p.c4z;
-    let t175 = p.m5 * p.c5z;
-    let t176 = p.m6 * t169 - t174 - t175;
-    let t177 = -p.m4 - p.m5 - p.m6;
-    let t178 = p.m3 * p.c3x;
-    let t179 = p.m5 * p.c5x;
-    let t180 = t7 * t136 + t6 * t170;
-    let t181 = t4
-        * (p.g * t6 * (p.m6 * t171 - t179) + p.g * p.m6 * t7 * t170
-            + p.g * (p.o5x * (-p.m5 - p.m6) - t173));
-    let t182 = p.g * t5 * t176;
-    let t183 = t2 * (t181 + t182 + p.g * (p.o4x * t177 - t178));
-    let t184 = p.g * t6 * (p.m6 * t136 + t179) + p.g * p.m6 * t7 * t139
-        + p.g * (t173 + p.o5x * (p.m5 + p.m6));
-    let t185 = t5 * t184;
-    let t186 = p.g * t4 * t176;
-    let t187 = t185 + t186 + p.g * (p.o4z * t177 - p.m3 * p.c3z);
-    let t188 = t3 * t187;
-    let t189 = t2 * t187;
-    let t190 = t4 * t184;
-    let t191 = p.g * t5 * (t174 + t175 + p.m6 * t172);
-    let t192 = t3 * (t190 + t191 + p.g * (t178 + p.o4x * (p.m4 + p.m5 + p.m6)));
-    let t193 = t185 + t186;
-    let t194 = p.g * p.m6 * t5 * t139 + p.g * p.m6 * t4 * t7 * t169;
-    let t195 = p.i1zz + p.m1 * (p.c1y * p.c1y + p.c1x * p.c1x)
-        + p.m2 * (p.c2y * p.c2y * t0 * t0 + t50 * t50 + p.c2y * p.c2y * t1 * t1)
-        - t1 * (p.i2xz * t0 - p.i2xx * t1) + t0 * (p.i2zz * t0 - p.i2xz * t1)
-        + p.m3 * (t51 * t51 + t52 * t52 + t53 * t53)
-        + t12 * (p.i3xx * t12 + p.i3xz * t10) + t10 * (p.i3xz * t12 + p.i3zz * t10)
-        + p.m4 * (t58 * t58 + t59 * t59 + t60 * t60)
-        + t25 * (p.i4xx * t25 + p.i4xz * t14) + t14 * (p.i4xz * t25 + p.i4zz * t14)
-        + p.m5 * (t76 * t76 + t77 * t77 + t78 * t78)
-        + t37 * (p.i5xx * t37 + p.i5xy * t38 + p.i5xz * t14)
-        + t38 * (p.i5xy * t37 + p.i5yy * t38 + p.i5yz * t14) + t14 * (t93 + t94 + t95)
-        + p.m6 * (t111 * t111 + t112 * t112 + t113 * t113) + t37 * (t142 + t143 + t144)
-        + t47 * (p.i6xy * t37 + p.i6yy * t47 + p.i6yz * t48)
-        + t48 * (p.i6xz * t37 + p.i6yz * t47 + p.i6zz * t48);
-    let t196 = 1.0 / t195;
-    let t197 = (p.i2yz * t0 - p.i2xy * t1
-        + p.m2 * (p.c2x * p.c2y * t1 - p.c2y * p.c2z * t0) + t56 + t57
-        + p.m3 * (t51 * t54 + t53 * t55) + t71 + t72 + p.m4 * (t58 * t67 + t60 * t68)
-        + p.m5 * (t76 * t82 + t77 * t86 + t78 * t88) + t100 + t101 + t102
-        + p.m6 * (t111 * t117 + t112 * t118 + t113 * t119) + t156 + t157 + t158) * t196;
-    let t198 = (t56 + t57 + p.m3 * (p.c3z * t51 - p.c3x * t53) + t71 + t72
-        + p.m4 * (t58 * t69 + t60 * t70) + t100 + t101 + t102
-        + p.m5 * (t76 * t89 + t77 * t90 + t78 * t91) + t156 + t157 + t158
-        + p.m6 * (t111 * t122 + t112 * t127 + t113 * t132)) * t196;
-    let t199 = (t71 + t72 + p.m4 * (p.c4z * t58 - p.c4x * t60) + t100 + t101 + t102
-        + p.m5 * (p.c5z * t6 * t76 - p.c5z * t7 * t77 + t78 * t92) + t156 + t157 + t158
-        + p.m6 * (t111 * t133 + t112 * t134 + t113 * t135)) * t196;
-    let t200 = (t93 + t94 + t95 + p.m5 * p.c5x * t77
-        + p.m6 * (t111 * t139 + t112 * t140 + t113 * t141) + t37 * t153 + t47 * t154
-        + t48 * t155) * t196;
-    let t201 = (t142 + t143 + t144 + p.m6 * (p.c6y * t113 - p.c6z * t112)) * t196;
-    let t202 = p.i2yy + p.i3yy + p.i4yy + p.m2 * (p.c2z * p.c2z + p.c2x * p.c2x)
-        + p.m3 * (t54 * t54 + t55 * t55) + p.m4 * (t67 * t67 + t68 * t68)
-        + p.m5 * (t82 * t82 + t86 * t86 + t88 * t88) + t103 + t104
-        + p.m6 * (t117 * t117 + t118 * t118 + t119 * t119) + t159 + t160 - t161
-        - t195 * t197 * t197;
-    let t203 = 1.0 / t202;
-    let t204 = t203
-        * (p.i3yy + p.i4yy + p.m3 * (p.c3z * t54 - p.c3x * t55)
-            + p.m4 * (t67 * t69 + t68 * t70) + t103 + t104
-            + p.m5 * (t82 * t89 + t86 * t90 + t88 * t91) + t159 + t160 - t161
-            + p.m6 * (t117 * t122 + t118 * t127 + t119 * t132) - t195 * t197 * t198);
-    let t205 = t203
-        * (p.i4yy + p.m4 * (p.c4z * t67 - p.c4x * t68) + t103 + t104
-            + p.m5 * (p.c5z * t6 * t82 - p.c5z * t7 * t86 + t88 * t92) + t159 + t160
-            - t161 + p.m6 * (t117 * t133 + t118 * t134 + t119 * t135)
-            - t195 * t197 * t199);
-    let t206 = t203
-        * (t98 + t99 + p.m5 * p.c5x * t86
-            + p.m6 * (t117 * t139 + t118 * t140 + t119 * t141) + t162 + t163 - t164
-            - t195 * t197 * t200);
-    let t207 = t203
-        * (t145 + t146 - t147 + p.m6 * (p.c6y * t119 - p.c6z * t118)
-            - t195 * t197 * t201);
-    let t208 = p.i3yy + p.i4yy + p.m3 * (p.c3z * p.c3z + p.c3x * p.c3x)
-        + p.m4 * (t69 * t69 + t70 * t70) + t103 + t104
-        + p.m5 * (t89 * t89 + t90 * t90 + t91 * t91) + t159 + t160 - t161
-        + p.m6 * (t122 * t122 + t127 * t127 + t132 * t132) - t195 * t198 * t198
-        - t202 * t204 * t204;
-    let t209 = 1.0 / t208;
-    let t210 = t209
-        * (p.i4yy + p.m4 * (p.c4z * t69 - p.c4x * t70) + t103 + t104
-            + p.m5 * (p.c5z * t6 * t89 - p.c5z * t7 * t90 + t91 * t92) + t159 + t160
-            - t161 + p.m6 * (t122 * t133 + t127 * t134 + t132 * t135)
-            - t195 * t198 * t199 - t202 * t204 * t205);
-    let t211 = t209
-        * (t98 + t99 + p.m5 * p.c5x * t90 + t162 + t163 - t164
-            + p.m6 * (t122 * t139 + t127 * t140 + t132 * t141) - t195 * t198 * t200
-            - t202 * t204 * t206);
-    let t212 = t209
-        * (t145 + t146 - t147 + p.m6 * (p.c6y * t132 - p.c6z * t127) - t195 * t198 * t201
-            - t202 * t204 * t207);
-    let t213 = p.i4yy + p.m4 * (p.c4z * p.c4z + p.c4x * p.c4x) + t103 + t104
-        + p.m5 * (p.c5z * p.c5z * t6 * t6 + p.c5z * p.c5z * t7 * t7 + t92 * t92) + t159
-        + t160 - t161 + p.m6 * (t133 * t133 + t134 * t134 + t135 * t135)
-        - t195 * t199 * t199 - t202 * t205 * t205 - t208 * t210 * t210;
-    let t214 = 1.0 / t213;
-    let t215 = t214
-        * (t98 + t99 - p.m5 * p.c5x * p.c5z * t7 + t162 + t163 - t164
-            + p.m6 * (t133 * t139 + t134 * t140 + t135 * t141) - t195 * t199 * t200
-            - t202 * t205 * t206 - t208 * t210 * t211);
-    let t216 = t214
-        * (t145 + t146 - t147 - p.o5x * p.m6 * p.c6y * t8 + p.o5x * p.m6 * p.c6z * t9
-            - p.o6x * p.m6 * p.c6y * t6 * t8 + p.o6x * p.m6 * p.c6z * t6 * t9
-            - p.m6 * p.c6x * p.c6y * t6 * t8 + p.m6 * p.c6x * p.c6z * t6 * t9
-            + p.m6 * p.c6y * p.c6y * t7 + p.m6 * p.c6z * p.c6z * t7 - t195 * t199 * t201
-            - t202 * t205 * t207 - t208 * t210 * t212);
-    let t217 = p.i5zz + p.i6zz + p.m5 * p.c5x * p.c5x
-        + t9
-            * (t9 * (p.i6yy - p.i6zz + p.m6 * (t165 - t166))
-                + 2.0 * t8 * (p.i6yz - p.m6 * p.c6y * p.c6z))
-        + p.m6 * (t166 + p.c6x * p.c6x + p.o6x * (p.o6x + 2.0 * p.c6x))
-        - t195 * t200 * t200 - t202 * t206 * t206 - t208 * t211 * t211
-        - t213 * t215 * t215;
-    let t218 = 1.0 / t217;
-    let t219 = t218
-        * (t151 + t152 - p.o6x * p.m6 * p.c6y * t9 - p.o6x * p.m6 * p.c6z * t8
-            - p.m6 * p.c6x * p.c6y * t9 - p.m6 * p.c6x * p.c6z * t8 - t195 * t200 * t201
-            - t202 * t206 * t207 - t208 * t211 * t212 - t213 * t215 * t216);
-    let t220 = q1 - x_ref[0];
-    let t221 = q2 - x_ref[1];
-    let t222 = q3 - x_ref[2];
-    let t223 = q4 - x_ref[3];
-    let t224 = q5 - x_ref[4];
-    let t225 = q6 - x_ref[5];
-    let t226 = dq1 - x_ref[6];
-    let t227 = dq2 - x_ref[7];
-    let t228 = dq3 - x_ref[8];
-    let t229 = dq4 - x_ref[9];
-    let t230 = dq5 - x_ref[10];
-    let t231 = dq6 - x_ref[11];
-    let t232 = s1_7 * t220 + s2_7 * t221 + s3_7 * t222 + s4_7 * t223 + s5_7 * t224
-        + s6_7 * t225 + s7_7 * t226 + s7_8 * t227 + s7_9 * t228 + s7_10 * t229
-        + s7_11 * t230 + s7_12 * t231;
-    let t233 = s1_8 * t220 + s2_8 * t221 + s3_8 * t222 + s4_8 * t223 + s5_8 * t224
-        + s6_8 * t225 + s7_8 * t226 + s8_8 * t227 + s8_9 * t228 + s8_10 * t229
-        + s8_11 * t230 + s8_12 * t231 - t197 * t232;
-    let t234 = s1_9 * t220 + s2_9 * t221 + s3_9 * t222 + s4_9 * t223 + s5_9 * t224
-        + s6_9 * t225 + s7_9 * t226 + s8_9 * t227 + s9_9 * t228 + s9_10 * t229
-        + s9_11 * t230 + s9_12 * t231 - t198 * t232 - t204 * t233;
-    let t235 = s1_10 * t220 + s2_10 * t221 + s3_10 * t222 + s4_10 * t223 + s5_10 * t224
-        + s6_10 * t225 + s7_10 * t226 + s8_10 * t227 + s9_10 * t228 + s10_10 * t229
-        + s10_11 * t230 + s10_12 * t231 - t199 * t232 - t205 * t233 - t210 * t234;
-    let t236 = s1_11 * t220 + s2_11 * t221 + s3_11 * t222 + s4_11 * t223 + s5_11 * t224
-        + s6_11 * t225 + s7_11 * t226 + s8_11 * t227 + s9_11 * t228 + s10_11 * t229
-        + s11_11 * t230 + s11_12 * t231 - t200 * t232 - t206 * t233 - t211 * t234
-        - t215 * t235;
-    let t237 = (1.0
-        / (p.i6xx + p.m6 * (t165 + t166) - t195 * t201 * t201 - t202 * t207 * t207
-            - t208 * t212 * t212 - t213 * t216 * t216 - t217 * t219 * t219))
-        * (s1_12 * t220 + s2_12 * t221 + s3_12 * t222 + s4_12 * t223 + s5_12 * t224
-            + s6_12 * t225 + s7_12 * t226 + s8_12 * t227 + s9_12 * t228 + s10_12 * t229
-            + s11_12 * t230 + s12_12 * t231 - t201 * t232 - t207 * t233 - t212 * t234
-            - t216 * t235 - t219 * t236);
-    let t238 = t218 * t236 - t219 * t237;
-    let t239 = t214 * t235 - t215 * t238 - t216 * t237;
-    let t240 = t209 * t234 - t210 * t239 - t211 * t238 - t212 * t237;
-    let t241 = t203 * t233 - t204 * t240 - t205 * t239 - t206 * t238 - t207 * t237;
+    let t0 = q1.sin();
+    let t1 = q2.cos();
+    let t2 = q2.sin();
+    let t3 = q3.cos();
+    let t4 = q3.sin();
+    let t5 = q4.cos();
+    let t6 = q4.sin();
+    let t7 = q5.cos();
+    let t8 = q5.sin();
+    let t9 = q6.cos();
+    let t10 = q6.sin();
+    let t11 = p.o6x + p.c6x;
+    let t12 = p.c6z * t10;
+    let t13 = p.c6y * t9;
+    let t14 = t12 - t13;
+    let t15 = q1.cos();
+    let t16 = -t0;
+    let t17 = t0;
+    let t18 = t1 * t15;
+    let t19 = t2 * t15;
+    let t20 = t1 * t17;
+    let t21 = t2 * t17;
+    let t22 = -t2;
+    let t23 = t1;
+    let t24 = p.o1z + p.o2z;
+    let t25 = t3 * t18 - t4 * t19;
+    let t26 = t4 * t18 + t3 * t19;
+    let t27 = p.o3x * t18;
+    let t28 = t3 * t20 - t4 * t21;
+    let t29 = t4 * t20 + t3 * t21;
+    let t30 = p.o3x * t20;
+    let t31 = t3 * t22 - t4 * t23;
+    let t32 = t4 * t22 + t3 * t23;
+    let t33 = t24 + p.o3x * t22;
+    let t34 = t5 * t25 - t6 * t26;
+    let t35 = t6 * t25 + t5 * t26;
+    let t36 = t27 + p.o4x * t25 + p.o4z * t26;
+    let t37 = t5 * t28 - t6 * t29;
+    let t38 = t6 * t28 + t5 * t29;
+    let t39 = t30 + p.o4x * t28 + p.o4z * t29;
+    let t40 = t5 * t31 - t6 * t32;
+    let t41 = t6 * t31 + t5 * t32;
+    let t42 = t33 + p.o4x * t31 + p.o4z * t32;
+    let t43 = t7 * t34 + t8 * t16;
+    let t44 = t7 * t16 - t8 * t34;
+    let t45 = t36 + p.o5x * t34;
+    let t46 = t7 * t37 + t8 * t15;
+    let t47 = t7 * t15 - t8 * t37;
+    let t48 = t39 + p.o5x * t37;
+    let t49 = t7 * t40;
+    let t50 = -t8 * t40;
+    let t51 = t42 + p.o5x * t40;
+    let t52 = t9 * t44 + t10 * t35;
+    let t53 = t9 * t35 - t10 * t44;
+    let t54 = t45 + p.o6x * t43;
+    let t55 = t9 * t47 + t10 * t38;
+    let t56 = t9 * t38 - t10 * t47;
+    let t57 = t48 + p.o6x * t46;
+    let t58 = t9 * t50 + t10 * t41;
+    let t59 = t9 * t41 - t10 * t50;
+    let t60 = t51 + p.o6x * t49;
+    let t61 = p.c6y * t10;
+    let t62 = p.c6z * t9;
+    let t63 = -t61 - t62;
+    let t64 = t13 - t12;
+    let t65 = -p.o6x - p.c6x;
+    let t66 = t61 + t62;
+    let t67 = p.m4 * p.c4x;
+    let t68 = p.m4 * p.c4z;
+    let t69 = p.m5 * p.c5z;
+    let t70 = p.m6 * t63 - t68 - t69;
+    let t71 = -p.m4 - p.m5 - p.m6;
+    let t72 = p.m3 * p.c3x;
+    let t73 = p.m5 * p.c5x;
+    let t74 = p.m5 + p.m6;
+    let t75 = t8 * t11 + t7 * t64;
+    let t76 = p.c1x * t15 + p.c1y * t16;
+    let t77 = p.c1x * t17 + p.c1y * t15;
+    let t78 = p.o1z + p.c1z;
+    let t79 = -t15 * t24;
+    let t80 = t16 * t24;
+    let t81 = p.c2x * t18 + p.c2y * t16 + p.c2z * t19;
+    let t82 = p.c2x * t20 + p.c2y * t15 + p.c2z * t21;
+    let t83 = t24 + p.c2x * t22 + p.c2z * t23;
+    let t84 = p.i2xx * t18 + p.i2xy * t16 + p.i2xz * t19;
+    let t85 = p.i2xy * t18 + p.i2yy * t16 + p.i2yz * t19;
+    let t86 = p.i2xz * t18 + p.i2yz * t16 + p.i2zz * t19;
+    let t87 = p.i2xx * t20 + p.i2xy * t15 + p.i2xz * t21;
+    let t88 = p.i2xz * t20 + p.i2yz * t15 + p.i2zz * t21;
+    let t89 = p.m2 * t81;
+    let t90 = p.m2 * t82;
+    let t91 = p.m2 * t83;
+    let t92 = p.m2 * (t81 * t81 + t82 * t82 + t83 * t83);
+    let t93 = -t15 * t33;
+    let t94 = t16 * t33;
+    let t95 = t15 * t27 - t16 * t30;
+    let t96 = t27 + p.c3x * t25 + p.c3y * t16 + p.c3z * t26;
+    let t97 = t30 + p.c3x * t28 + p.c3y * t15 + p.c3z * t29;
+    let t98 = t33 + p.c3x * t31 + p.c3z * t32;
+    let t99 = p.i3xx * t25 + p.i3xy * t16 + p.i3xz * t26;
+    let t100 = p.i3xy * t25 + p.i3yy * t16 + p.i3yz * t26;
+    let t101 = p.i3xz * t25 + p.i3yz * t16 + p.i3zz * t26;
+    let t102 = p.i3xx * t28 + p.i3xy * t15 + p.i3xz * t29;
+    let t103 = p.i3xz * t28 + p.i3yz * t15 + p.i3zz * t29;
+    let t104 = p.m3 * t96;
+    let t105 = p.m3 * t97;
+    let t106 = p.m3 * t98;
+    let t107 = p.m3 * (t96 * t96 + t97 * t97 + t98 * t98);
+    let t108 = -t15 * t42;
+    let t109 = t16 * t42;
+    let t110 = t15 * t36 - t16 * t39;
+    let t111 = t36 + p.c4x * t34 + p.c4y * t16 + p.c4z * t35;
+    let t112 = t39 + p.c4x * t37 + p.c4y * t15 + p.c4z * t38;
+    let t113 = t42 + p.c4x * t40 + p.c4z * t41;
+    let t114 = p.i4xx * t34 + p.i4xy * t16 + p.i4xz * t35;
+    let t115 = p.i4xy * t34 + p.i4yy * t16 + p.i4yz * t35;
+    let t116 = p.i4xz * t34 + p.i4yz * t16 + p.i4zz * t35;
+    let t117 = p.i4xx * t37 + p.i4xy * t15 + p.i4xz * t38;
+    let t118 = p.i4xz * t37 + p.i4yz * t15 + p.i4zz * t38;
+    let t119 = p.m4 * t111;
+    let t120 = p.m4 * t112;
+    let t121 = p.m4 * t113;
+    let t122 = p.m4 * (t111 * t111 + t112 * t112 + t113 * t113);
+    let t123 = t41 * t48 - t38 * t51;
+    let t124 = t35 * t51 - t41 * t45;
+    let t125 = t38 * t45 - t35 * t48;
+    let t126 = t45 + p.c5x * t43 + p.c5z * t35;
+    let t127 = t48 + p.c5x * t46 + p.c5z * t38;
+    let t128 = t51 + p.c5x * t49 + p.c5z * t41;
+    let t129 = p.i5xx * t43 + p.i5xy * t44 + p.i5xz * t35;
+    let t130 = p.i5xy * t43 + p.i5yy * t44 + p.i5yz * t35;
+    let t131 = p.i5xz * t43 + p.i5yz * t44 + p.i5zz * t35;
+    let t132 = p.i5xx * t46 + p.i5xy * t47 + p.i5xz * t38;
+    let t133 = p.i5xy * t46 + p.i5yy * t47 + p.i5yz * t38;
+    let t134 = p.i5xz * t46 + p.i5yz * t47 + p.i5zz * t38;
+    let t135 = p.m5 * t126;
+    let t136 = p.m5 * t127;
+    let t137 = p.m5 * t128;
+    let t138 = p.m5 * (t126 * t126 + t127 * t127 + t128 * t128);
+    let t139 = t49 * t57 - t46 * t60;
+    let t140 = t43 * t60 - t49 * t54;
+    let t141 = t46 * t54 - t43 * t57;
+    let t142 = t54 + p.c6x * t43 + p.c6y * t52 + p.c6z * t53;
+    let t143 = t57 + p.c6x * t46 + p.c6y * t55 + p.c6z * t56;
+    let t144 = t60 + p.c6x * t49 + p.c6y * t58 + p.c6z * t59;
+    let t145 = p.i6xx * t43 + p.i6xy * t52 + p.i6xz * t53;
+    let t146 = p.i6xy * t43 + p.i6yy * t52 + p.i6yz * t53;
+    let t147 = p.i6xz * t43 + p.i6yz * t52 + p.i6zz * t53;
+    let t148 = p.i6xx * t46 + p.i6xy * t55 + p.i6xz * t56;
+    let t149 = p.i6xy * t46 + p.i6yy * t55 + p.i6yz * t56;
+    let t150 = p.i6xz * t46 + p.i6yz * t55 + p.i6zz * t56;
+    let t151 = p.m6 * t142;
+    let t152 = p.m6 * t143;
+    let t153 = p.m6 * t144;
+    let t154 = p.m6 * (t142 * t142 + t143 * t143 + t144 * t144);
+    let t155 = (t43 * t145 + t52 * t146 + t53 * t147) - t142 * t151 + t154;
+    let t156 = (t46 * t145 + t55 * t146 + t56 * t147) - t143 * t151;
+    let t157 = (t49 * t145 + t58 * t146 + t59 * t147) - t144 * t151;
+    let t158 = (t46 * t148 + t55 * t149 + t56 * t150) + t154 - t143 * t152;
+    let t159 = (t49 * t148 + t58 * t149 + t59 * t150) - t144 * t152;
+    let t160 = (t49 * (p.i6xx * t49 + p.i6xy * t58 + p.i6xz * t59)
+        + t58 * (p.i6xy * t49 + p.i6yy * t58 + p.i6yz * t59)
+        + t59 * (p.i6xz * t49 + p.i6yz * t58 + p.i6zz * t59)) + t154 - t144 * t153;
+    let t161 = t43 * t155 + t46 * t156 + t49 * t157 + t141 * t152 - t140 * t153;
+    let t162 = t43 * t156 + t46 * t158 + t49 * t159 + t139 * t153 - t141 * t151;
+    let t163 = t43 * t157 + t46 * t159 + t49 * t160 + t140 * t151 - t139 * t152;
+    let t164 = p.m6 * t139 - t49 * t152 + t46 * t153;
+    let t165 = p.m6 * t140 - t43 * t153 + t49 * t151;
+    let t166 = p.m6 * t141 - t46 * t151 + t43 * t152;
+    let t167 = t74;
+    let t168 = t135 + t151;
+    let t169 = t136 + t152;
+    let t170 = t137 + t153;
+    let t171 = ((t43 * t129 + t44 * t130 + t35 * t131) - t126 * t135 + t138) + t155;
+    let t172 = ((t46 * t129 + t47 * t130 + t38 * t131) - t127 * t135) + t156;
+    let t173 = ((t49 * t129 + t50 * t130 + t41 * t131) - t128 * t135) + t157;
+    let t174 = ((t46 * t132 + t47 * t133 + t38 * t134) + t138 - t127 * t136) + t158;
+    let t175 = ((t49 * t132 + t50 * t133 + t41 * t134) - t128 * t136) + t159;
+    let t176 = ((t49 * (p.i5xx * t49 + p.i5xy * t50 + p.i5xz * t41)
+        + t50 * (p.i5xy * t49 + p.i5yy * t50 + p.i5yz * t41)
+        + t41 * (p.i5xz * t49 + p.i5yz * t50 + p.i5zz * t41)) + t138 - t128 * t137)
+        + t160;
+    let t177 = t35 * t171 + t38 * t172 + t41 * t173 + t125 * t169 - t124 * t170;
+    let t178 = t35 * t172 + t38 * t174 + t41 * t175 + t123 * t170 - t125 * t168;
+    let t179 = t35 * t173 + t38 * t175 + t41 * t176 + t124 * t168 - t123 * t169;
+    let t180 = t123 * t167 - t41 * t169 + t38 * t170;
+    let t181 = t124 * t167 - t35 * t170 + t41 * t168;
+    let t182 = t125 * t167 - t38 * t168 + t35 * t169;
+    let t183 = p.m4 + t167;
+    let t184 = t119 + t168;
+    let t185 = t120 + t169;
+    let t186 = t121 + t170;
+    let t187 = ((t34 * t114 + t16 * t115 + t35 * t116) - t111 * t119 + t122) + t171;
+    let t188 = ((t37 * t114 + t15 * t115 + t38 * t116) - t112 * t119) + t172;
+    let t189 = ((t40 * t114 + t41 * t116) - t113 * t119) + t173;
+    let t190 = ((t37 * t117 + t15 * (p.i4xy * t37 + p.i4yy * t15 + p.i4yz * t38)
+        + t38 * t118) + t122 - t112 * t120) + t174;
+    let t191 = ((t40 * t117 + t41 * t118) - t113 * t120) + t175;
+    let t192 = t108 * t183 + t15 * t186;
+    let t193 = t109 * t183 - t16 * t186;
+    let t194 = t110 * t183 - t15 * t184 + t16 * t185;
+    let t195 = p.m3 + t183;
+    let t196 = t104 + t184;
+    let t197 = t105 + t185;
+    let t198 = t106 + t186;
+    let t199 = ((t25 * t99 + t16 * t100 + t26 * t101) - t96 * t104 + t107) + t187;
+    let t200 = ((t28 * t99 + t15 * t100 + t29 * t101) - t97 * t104) + t188;
+    let t201 = ((t31 * t99 + t32 * t101) - t98 * t104) + t189;
+    let t202 = ((t28 * t102 + t15 * (p.i3xy * t28 + p.i3yy * t15 + p.i3yz * t29)
+        + t29 * t103) + t107 - t97 * t105) + t190;
+    let t203 = ((t31 * t102 + t32 * t103) - t98 * t105) + t191;
+    let t204 = t93 * t195 + t15 * t198;
+    let t205 = t94 * t195 - t16 * t198;
+    let t206 = p.m2 + t195;
+    let t207 = t91 + t198;
+    let t208 = ((t20 * t84 + t15 * t85 + t21 * t86) - t82 * t89) + t200;
+    let t209 = (p.i1zz + p.m1 * (t76 * t76 + t77 * t77 + t78 * t78) - t78 * (p.m1 * t78))
+        + (((t22 * (p.i2xx * t22 + p.i2xz * t23) + t23 * (p.i2xz * t22 + p.i2zz * t23))
+            + t92 - t83 * t91)
+            + (((t31 * (p.i3xx * t31 + p.i3xz * t32)
+                + t32 * (p.i3xz * t31 + p.i3zz * t32)) + t107 - t98 * t106)
+                + (((t40 * (p.i4xx * t40 + p.i4xz * t41)
+                    + t41 * (p.i4xz * t40 + p.i4zz * t41)) + t122 - t113 * t121)
+                    + t176)));
+    let t210 = t16 * (t16 * t199 + t15 * t200 + t95 * t197 - t94 * t198);
+    let t211 = t15 * (t16 * t200 + t15 * t202 + t93 * t198 - t95 * t196);
+    let t212 = t16 * (t16 * t187 + t15 * t188 + t110 * t185 - t109 * t186);
+    let t213 = t15 * (t16 * t188 + t15 * t190 + t108 * t186 - t110 * t184);
+    let t214 = t16 * t177;
+    let t215 = t15 * t178;
+    let t216 = t16 * t161;
+    let t217 = t15 * t162;
+    let t218 = t5
+        * (p.g * t7 * (p.m6 * t65 - t73) + p.g * p.m6 * t8 * t64
+            + p.g * (p.o5x * (-p.m5 - p.m6) - t67));
+    let t219 = p.g * t6 * t70;
+    let t220 = t3 * (t218 + t219 + p.g * (p.o4x * t71 - t72));
+    let t221 = p.g * t7 * (p.m6 * t11 + t73) + p.g * p.m6 * t8 * t14
+        + p.g * (t67 + p.o5x * t74);
+    let t222 = t6 * t221;
+    let t223 = p.g * t5 * t70;
+    let t224 = t222 + t223 + p.g * (p.o4z * t71 - p.m3 * p.c3z);
+    let t225 = t4 * t224;
+    let t226 = t3 * t224;
+    let t227 = t5 * t221;
+    let t228 = p.g * t6 * (t68 + t69 + p.m6 * t66);
+    let t229 = t4 * (t227 + t228 + p.g * (t72 + p.o4x * (p.m4 + p.m5 + p.m6)));
+    let t230 = t222 + t223;
+    let t231 = p.g * p.m6 * t6 * t14 + p.g * p.m6 * t5 * t8 * t63;
+    let t232 = 1.0 / t209;
+    let t233 = (t16 * (((t22 * t84 + t23 * t86) - t83 * t89) + t201)
+        + t15 * (((t22 * t87 + t23 * t88) - t83 * t90) + t203) + t80 * (t89 + t196)
+        - t79 * (t90 + t197)) * t232;
+    let t234 = (t16 * t201 + t15 * t203 + t94 * t196 - t93 * t197) * t232;
+    let t235 = (t16 * t189 + t15 * t191 + t109 * t184 - t108 * t185) * t232;
+    let t236 = t179 * t232;
+    let t237 = t163 * t232;
+    let t238 = t16
+        * (t16 * (((t18 * t84 + t16 * t85 + t19 * t86) - t81 * t89 + t92) + t199)
+            + t15 * t208 - t80 * t207)
+        + t15
+            * (t16 * t208
+                + t15
+                    * (((t20 * t87 + t15 * (p.i2xy * t20 + p.i2yy * t15 + p.i2yz * t21)
+                        + t21 * t88) + t92 - t82 * t90) + t202) + t79 * t207)
+        + t79 * (t79 * t206 + t15 * t207) + t80 * (t80 * t206 - t16 * t207)
+        - t209 * t233 * t233;
+    let t239 = 1.0 / t238;
+    let t240 = t239 * (t210 + t211 + t79 * t204 + t80 * t205 - t209 * t233 * t234);
+    let t241 = t239 * (t212 + t213 + t79 * t192 + t80 * t193 - t209 * t233 * t235);
+    let t242 = t239 * (t214 + t215 + t79 * t180 + t80 * t181 - t209 * t233 * t236);
+    let t243 = t239 * (t216 + t217 + t79 * t164 + t80 * t165 - t209 * t233 * t237);
+    let t244 = t210 + t211 + t93 * t204 + t94 * t205
+        + t95 * (t95 * t195 - t15 * t196 + t16 * t197) - t209 * t234 * t234
+        - t238 * t240 * t240;
+    let t245 = 1.0 / t244;
+    let t246 = t245
+        * (t212 + t213 + t93 * t192 + t94 * t193 + t95 * t194 - t209 * t234 * t235
+            - t238 * t240 * t241);
+    let t247 = t245
+        * (t214 + t215 + t93 * t180 + t94 * t181 + t95 * t182 - t209 * t234 * t236
+            - t238 * t240 * t242);
+    let t248 = t245
+        * (t216 + t217 + t93 * t164 + t94 * t165 + t95 * t166 - t209 * t234 * t237
+            - t238 * t240 * t243);
+    let t249 = t212 + t213 + t108 * t192 + t109 * t193 + t110 * t194 - t209 * t235 * t235
+        - t238 * t241 * t241 - t244 * t246 * t246;
+    let t250 = 1.0 / t249;
+    let t251 = t250
+        * (t214 + t215 + t108 * t180 + t109 * t181 + t110 * t182 - t209 * t235 * t236
+            - t238 * t241 * t242 - t244 * t246 * t247);
+    let t252 = t250
+        * (t216 + t217 + t108 * t164 + t109 * t165 + t110 * t166 - t209 * t235 * t237
+            - t238 * t241 * t243 - t244 * t246 * t248);
+    let t253 = t35 * t177 + t38 * t178 + t41 * t179 + t123 * t180 + t124 * t181
+        + t125 * t182 - t209 * t236 * t236 - t238 * t242 * t242 - t244 * t247 * t247
+        - t249 * t251 * t251;
+    let t254 = 1.0 / t253;
+    let t255 = t254
+        * (t35 * t161 + t38 * t162 + t41 * t163 + t123 * t164 + t124 * t165 + t125 * t166
+            - t209 * t236 * t237 - t238 * t242 * t243 - t244 * t247 * t248
+            - t249 * t251 * t252);
+    let t256 = q1 - x_ref[0];
+    let t257 = q2 - x_ref[1];
+    let t258 = q3 - x_ref[2];
+    let t259 = q4 - x_ref[3];
+    let t260 = q5 - x_ref[4];
+    let t261 = q6 - x_ref[5];
+    let t262 = dq1 - x_ref[6];
+    let t263 = dq2 - x_ref[7];
+    let t264 = dq3 - x_ref[8];
+    let t265 = dq4 - x_ref[9];
+    let t266 = dq5 - x_ref[10];
+    let t267 = dq6 - x_ref[11];
+    let t268 = s1_7 * t256 + s2_7 * t257 + s3_7 * t258 + s4_7 * t259 + s5_7 * t260
+        + s6_7 * t261 + s7_7 * t262 + s7_8 * t263 + s7_9 * t264 + s7_10 * t265
+        + s7_11 * t266 + s7_12 * t267;
+    let t269 = s1_8 * t256 + s2_8 * t257 + s3_8 * t258 + s4_8 * t259 + s5_8 * t260
+        + s6_8 * t261 + s7_8 * t262 + s8_8 * t263 + s8_9 * t264 + s8_10 * t265
+        + s8_11 * t266 + s8_12 * t267 - t233 * t268;
+    let t270 = s1_9 * t256 + s2_9 * t257 + s3_9 * t258 + s4_9 * t259 + s5_9 * t260
+        + s6_9 * t261 + s7_9 * t262 + s8_9 * t263 + s9_9 * t264 + s9_10 * t265
+        + s9_11 * t266 + s9_12 * t267 - t234 * t268 - t240 * t269;
+    let t271 = s1_10 * t256 + s2_10 * t257 + s3_10 * t258 + s4_10 * t259 + s5_10 * t260
+        + s6_10 * t261 + s7_10 * t262 + s8_10 * t263 + s9_10 * t264 + s10_10 * t265
+        + s10_11 * t266 + s10_12 * t267 - t235 * t268 - t241 * t269 - t246 * t270;
+    let t272 = s1_11 * t256 + s2_11 * t257 + s3_11 * t258 + s4_11 * t259 + s5_11 * t260
+        + s6_11 * t261 + s7_11 * t262 + s8_11 * t263 + s9_11 * t264 + s10_11 * t265
+        + s11_11 * t266 + s11_12 * t267 - t236 * t268 - t242 * t269 - t247 * t270
+        - t251 * t271;
+    let t273 = (1.0
+        / (p.i6xx + p.m6 * (p.c6z * p.c6z + p.c6y * p.c6y) - t209 * t237 * t237
+            - t238 * t243 * t243 - t244 * t248 * t248 - t249 * t252 * t252
+            - t253 * t255 * t255))
+        * (s1_12 * t256 + s2_12 * t257 + s3_12 * t258 + s4_12 * t259 + s5_12 * t260
+            + s6_12 * t261 + s7_12 * t262 + s8_12 * t263 + s9_12 * t264 + s10_12 * t265
+            + s11_12 * t266 + s12_12 * t267 - t237 * t268 - t243 * t269 - t248 * t270
+            - t252 * t271 - t255 * t272);
+    let t274 = t254 * t272 - t255 * t273;
+    let t275 = t250 * t271 - t251 * t274 - t252 * t273;
+    let t276 = t245 * t270 - t246 * t275 - t247 * t274 - t248 * t273;
+    let t277 = t239 * t269 - t240 * t276 - t241 * t275 - t242 * t274 - t243 * t273;
     [
         -(1.0 / p.r_weight[0])
-            * (t196 * t232 - t197 * t241 - t198 * t240 - t199 * t239 - t200 * t238
-                - t201 * t237),
-        t0 * (t183 + t188 + p.g * (p.o3x * (-p.m3 - p.m4 - p.m5 - p.m6) - p.m2 * p.c2x))
-            + t1 * (t189 + t192 - p.g * p.m2 * p.c2z) - (1.0 / p.r_weight[1]) * t241,
-        t0 * (t183 + t188) + t1 * (t189 + t192) - (1.0 / p.r_weight[2]) * t240,
-        t0 * (t2 * (t181 + t182) + t3 * t193) + t1 * (t2 * t193 + t3 * (t190 + t191))
-            - (1.0 / p.r_weight[3]) * t239,
+            * (t232 * t268 - t233 * t277 - t234 * t276 - t235 * t275 - t236 * t274
+                - t237 * t273),
+        t1 * (t220 + t225 + p.g * (p.o3x * (-p.m3 - p.m4 - p.m5 - p.m6) - p.m2 * p.c2x))
+            + t2 * (t226 + t229 - p.g * p.m2 * p.c2z) - (1.0 / p.r_weight[1]) * t277,
+        t1 * (t220 + t225) + t2 * (t226 + t229) - (1.0 / p.r_weight[2]) * t276,
+        t1 * (t3 * (t218 + t219) + t4 * t230) + t2 * (t3 * t230 + t4 * (t227 + t228))
+            - (1.0 / p.r_weight[3]) * t275,
         p.g
             * (p.m6
-                * (t0 * (t2 * t5 * t180 + t3 * t4 * t180)
-                    + t1 * (t2 * t4 * t180 + t3 * t5 * (t7 * t171 + t6 * t139)))
-                + p.m5 * p.c5x * t7
-                    * (t0 * (t2 * t5 + t3 * t4) + t1 * (t2 * t4 - t3 * t5)))
-            - (1.0 / p.r_weight[4]) * t238,
-        t0 * (t2 * (p.g * p.m6 * t4 * t170 + p.g * p.m6 * t5 * t7 * t169) + t3 * t194)
-            + t1
-                * (t2 * t194
-                    + t3 * (p.g * p.m6 * t4 * t139 + p.g * p.m6 * t5 * t7 * t172))
-            - (1.0 / p.r_weight[5]) * t237,
+                * (t1 * (t3 * t6 * t75 + t4 * t5 * t75)
+                    + t2 * (t3 * t5 * t75 + t4 * t6 * (t8 * t65 + t7 * t14)))
+                + p.m5 * p.c5x * t8
+                    * (t1 * (t3 * t6 + t4 * t5) + t2 * (t3 * t5 - t4 * t6)))
+            - (1.0 / p.r_weight[4]) * t274,
+        t1 * (t3 * (p.g * p.m6 * t5 * t64 + p.g * p.m6 * t6 * t8 * t63) + t4 * t231)
+            + t2
+                * (t3 * t231 + t4 * (p.g * p.m6 * t5 * t14 + p.g * p.m6 * t6 * t8 * t66))
+            - (1.0 / p.r_weight[5]) * t273,
     ]
 }
 /// Q and R of the parameters as full symmetric matrices (a full weight's upper triangle mirrored).

@@ -347,3 +347,49 @@ fn the_documented_signatures_are_the_generated_ones() {
         }
     }
 }
+
+/// The composite-rigid-body forms of M and C (`opt::recursive`) equal the
+/// closed forms: M as derived link by link, C by the Christoffel sum of
+/// that M ([`tests::Oracle`]), at random states and the parameter defaults,
+/// on every model with a `kinematics` block.
+#[test]
+fn recursive_mass_and_coriolis_equal_the_closed_forms() {
+    let mut checked = 0;
+    for file in model_files() {
+        let mut model = load_model(&file);
+        let Some(bodies) = model.bodies.clone() else {
+            continue;
+        };
+        let n = model.dof();
+        let oracle = tests::Oracle::new(&mut model);
+        let (m, c) =
+            riccati_core::opt::recursive::mass_and_coriolis(&mut model.ctx, &bodies, &model.dq);
+        let outs: Vec<_> = m.iter().chain(&c).flatten().copied().collect();
+        let ev = Evaluator::new(&model.ctx, &outs);
+        let params: Vec<f64> = model.params.iter().map(|(_, v)| *v).collect();
+        let mut rng = Rng::new(0x5eed ^ n as u64);
+        for _ in 0..50 {
+            let x: Vec<f64> = (0..2 * n).map(|_| rng.uniform(-3.0, 3.0)).collect();
+            let (m0, c0, _) = oracle.mcg(&params, &x);
+            let env: Vec<f64> = x.iter().chain(&params).copied().collect();
+            let v = ev.eval(&env);
+            let m1 = DMatrix::from_row_slice(n, n, &v[..n * n]);
+            let c1 = DMatrix::from_row_slice(n, n, &v[n * n..]);
+            let dm = (&m1 - &m0).amax() / m0.amax();
+            let dc = (&c1 - &c0).amax() / c0.amax().max(m0.amax());
+            assert!(
+                dm <= 1e-12,
+                "{file}: recursive M differs by {dm:e} at {x:?}"
+            );
+            assert!(
+                dc <= 1e-12,
+                "{file}: recursive C differs by {dc:e} at {x:?}"
+            );
+        }
+        checked += 1;
+    }
+    assert!(
+        checked >= 6,
+        "only {checked} models have a kinematics block"
+    );
+}

@@ -236,8 +236,8 @@ fn operation_estimate_is_the_emitted_count() {
 /// time is measured.
 #[test]
 fn a_10_joint_chain_stays_within_its_size_and_operation_bounds() {
-    const FILE_BYTES: usize = 4_600_000;
-    const RICCATI_RHS_OPS: usize = 82_000;
+    const FILE_BYTES: usize = 800_000;
+    const RICCATI_RHS_OPS: usize = 22_000;
     let text = xtask::bench::spatial_chain_model(10);
     let module = riccati_core::generate_from_file(&text).unwrap().remove(0);
     let file = module.to_file_text("chain10.rs");

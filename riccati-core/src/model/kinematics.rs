@@ -58,10 +58,37 @@ pub struct Derived {
     pub mass: Vec<Vec<Id>>,
     /// V(q)
     pub potential: Id,
+    /// The links in the world frame, for the recursive forms of M and C
+    /// (`crate::opt::recursive`).
+    pub bodies: Vec<Body>,
 }
 
-type Mat3 = [[Id; 3]; 3];
-type Vec3 = [Id; 3];
+/// A 3 × 3 matrix of expressions.
+pub type Mat3 = [[Id; 3]; 3];
+/// A 3-vector of expressions.
+pub type Vec3 = [Id; 3];
+
+/// One link in the world frame (frame 0): its pose, as the forward product
+/// W_k = W_{k−1} X_k, its joint axis, and its constant inertial data.
+#[derive(Clone, Debug)]
+pub struct Body {
+    /// Rotation of frame k in the world.
+    pub rot: Mat3,
+    /// Origin of frame k in the world.
+    pub pos: Vec3,
+    /// The joint axis (unit) in the world.
+    pub axis: Vec3,
+    /// A point of the joint axis in the world (the origin of its frame).
+    pub axis_point: Vec3,
+    /// Revolute (else prismatic).
+    pub revolute: bool,
+    /// Mass.
+    pub mass: Id,
+    /// Centre of mass in frame k.
+    pub com: Vec3,
+    /// Inertia about the centre of mass, in frame k.
+    pub inertia: Mat3,
+}
 
 #[derive(Clone, Copy)]
 struct Pose {
@@ -405,13 +432,62 @@ pub fn derive<L: Lower>(low: &mut L, def: &KinDef) -> Result<Derived, Errors> {
     let poses = link_poses(&mut d, &links);
     let mass = mass_in_link_frames(&mut d, &links, &poses);
     let potential = world_potential(&mut d, &links, &poses, &gravity);
+    let bodies = world_bodies(&mut d, &links);
     if let Some(f) = d.ctx().take_fault() {
         return Err(Errors::one(Error::new(
             def.span,
             format!("{f}; move long decimal numbers into `params` (they stay run-time values)"),
         )));
     }
-    Ok(Derived { mass, potential })
+    Ok(Derived {
+        mass,
+        potential,
+        bodies,
+    })
+}
+
+/// The links in the world frame, each pose one product with its parent's.
+fn world_bodies<L: Lower>(d: &mut Deriver<'_, L>, links: &[Link]) -> Vec<Body> {
+    let mut world = vec![d.identity()];
+    for link in links {
+        let parent = *world.last().expect("the base frame");
+        let mut pose = d.compose(&parent, &link.x);
+        // Every later pose and every body quantity builds on these entries:
+        // computed once, not flattened into their users.
+        for i in 0..3 {
+            for j in 0..3 {
+                pose.r[i][j] = d.ctx().share(pose.r[i][j]);
+            }
+            pose.p[i] = d.ctx().share(pose.p[i]);
+        }
+        world.push(pose);
+    }
+    links
+        .iter()
+        .enumerate()
+        .map(|(k, link)| {
+            let frame = if link.axis_in_own_frame { k + 1 } else { k };
+            let f = world[frame];
+            let mut axis = [d.zero(); 3];
+            for (a, out) in axis.iter_mut().enumerate() {
+                let terms: Vec<Id> = (0..3)
+                    .map(|b| d.ctx().mul2(f.r[a][b], link.axis[b]))
+                    .collect();
+                let e = d.ctx().add(&terms);
+                *out = d.ctx().share(e);
+            }
+            Body {
+                rot: world[k + 1].r,
+                pos: world[k + 1].p,
+                axis,
+                axis_point: f.p,
+                revolute: link.revolute,
+                mass: link.mass,
+                com: link.com,
+                inertia: link.inertia,
+            }
+        })
+        .collect()
 }
 
 /// `poses[f][k]` = P_{k in f} = X_{f+1} ⋯ X_k, for 0 ≤ f ≤ k ≤ n.

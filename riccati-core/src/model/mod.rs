@@ -173,6 +173,10 @@ pub struct Model {
     pub gravity: Option<Vec<Id>>,
     /// V(q) as written or derived from the kinematics block, when G is not given.
     pub potential: Option<Id>,
+    /// The links in the world frame when M is derived from a `kinematics`
+    /// block (and not overridden by `mass`): what the recursive forms of M
+    /// and C are built from.
+    pub bodies: Option<Vec<kinematics::Body>>,
     /// Entries as written.
     pub source: SourceText,
     /// Whether the Jacobian functions are emitted (`jacobians:` field).
@@ -481,10 +485,11 @@ fn lower_mass(
     defaults: &[f64],
     source: &mut SourceText,
     errs: &mut Errors,
-) -> (Vec<Vec<Id>>, Option<Id>) {
+) -> (Vec<Vec<Id>>, Option<Id>, Option<Vec<kinematics::Body>>) {
     let n = q.len();
     let mut mass = Vec::new();
     let mut potential = None;
+    let mut bodies = None;
     if let Some(kin) = &def.kinematics {
         let pi_sym = low.ctx.symbol("π");
         low.names.pi = Some(low.ctx.var(pi_sym));
@@ -497,6 +502,7 @@ fn lower_mass(
             Ok(d) => {
                 mass = d.mass;
                 potential = Some(d.potential);
+                bodies = Some(d.bodies);
                 source.kinematics = Some(kinematics_source(&kin.value));
                 for e in check_links(low, &kin.value, p, defaults, pi_sym) {
                     errs.push(e);
@@ -507,13 +513,13 @@ fn lower_mass(
         low.names.pi = None;
     }
     let Some(def_mass) = &def.mass else {
-        return (mass, potential);
+        return (mass, potential, bodies);
     };
     let rows = match matrix(&def_mass.value, n, "mass", &low.joint_unit()) {
         Ok(rows) => rows,
         Err(e) => {
             errs.push(e);
-            return (mass, potential);
+            return (mass, potential, None);
         }
     };
     let (m, text, ok) = lower_matrix(low, &rows, Scope::Positions, errs);
@@ -537,7 +543,7 @@ fn lower_mass(
             }
         }
     }
-    (mass, potential)
+    (mass, potential, None)
 }
 
 /// The written C, if given.
@@ -660,7 +666,7 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
     // the parameter defaults, in the order of `p`, for the numerical checks
     let defaults: Vec<f64> = param_values.iter().map(|(_, v)| *v).collect();
     let mut source = SourceText::default();
-    let (mass, mut potential) =
+    let (mass, mut potential, bodies) =
         lower_mass(&mut low, def, &q, &p, &defaults, &mut source, &mut errs);
     // M must be symmetric positive definite where the controller will run:
     // checked numerically at the parameter defaults over a deterministic
@@ -723,6 +729,7 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         coriolis,
         gravity,
         potential,
+        bodies,
         source,
         jacobians,
         split_above: def.split_above.as_ref().map_or(SPLIT_ABOVE, |f| f.value),

@@ -11,6 +11,7 @@
 //! and a form is only ever replaced by one that counts fewer operations.
 
 pub mod cost;
+pub mod recursive;
 
 use std::collections::HashMap;
 
@@ -46,10 +47,19 @@ pub fn optimize(model: &mut Model) -> Result<Dynamics, Errors> {
     let mut mass = model.mass.clone();
     cheaper_matrix(ctx, &mut mass, &p);
     let coriolis_derived = model.coriolis.is_none();
-    let coriolis = match &model.coriolis {
+    let mut coriolis = match &model.coriolis {
         Some(c) => c.clone(),
         None => christoffel(ctx, &mass, &model.q, &model.dq, &p),
     };
+    if let Some(bodies) = &model.bodies {
+        let (rm, rc) = recursive::mass_and_coriolis(ctx, bodies, &model.dq);
+        let rc = if coriolis_derived {
+            rc
+        } else {
+            coriolis.clone()
+        };
+        mix_mass_coriolis(ctx, &mut mass, &mut coriolis, (rm, rc));
+    }
     let mut gravity = match (&model.gravity, model.potential) {
         (Some(g), _) => g.clone(),
         (None, Some(v)) => potential_gradient(ctx, v, &model.q),
@@ -75,6 +85,66 @@ pub fn optimize(model: &mut Model) -> Result<Dynamics, Errors> {
     })
 }
 
+/// M and C entry by entry in the cheaper of the closed forms (`mass`,
+/// `coriolis`) and the recursive forms `rec` ([`cheapest_mix`] of the two,
+/// counted together: the recursive entries share their per-link terms).
+fn mix_mass_coriolis(
+    ctx: &Ctx,
+    mass: &mut [Vec<Id>],
+    coriolis: &mut [Vec<Id>],
+    rec: (Vec<Vec<Id>>, Vec<Vec<Id>>),
+) {
+    let n = mass.len();
+    // M's upper triangle (M is symmetric), then C.
+    let flat = |m: &[Vec<Id>], c: &[Vec<Id>]| -> Vec<Id> {
+        let upper = (0..n).flat_map(|i| (i..n).map(move |j| (i, j)));
+        upper
+            .map(|(i, j)| m[i][j])
+            .chain(c.iter().flatten().copied())
+            .collect()
+    };
+    let forms = vec![flat(mass, coriolis), flat(&rec.0, &rec.1)];
+    let mut best = cheapest_mix(ctx, &forms).into_iter();
+    for i in 0..n {
+        for j in i..n {
+            mass[i][j] = best.next().expect("one entry each");
+            mass[j][i] = mass[i][j];
+        }
+    }
+    for e in coriolis.iter_mut().flatten() {
+        *e = best.next().expect("one entry each");
+    }
+}
+
+/// Equivalent `forms` of one set of entries mixed into the cheapest set
+/// found, by the operation count of emitting them together (CSE
+/// included): starting from the cheapest whole form, single entries are
+/// switched to another form's where that lowers the total, so the result
+/// is never more expensive than any form.
+fn cheapest_mix(ctx: &Ctx, forms: &[Vec<Id>]) -> Vec<Id> {
+    let costs: Vec<usize> = forms.iter().map(|f| op_estimate(ctx, f)).collect();
+    let first = (0..forms.len())
+        .min_by_key(|&k| costs[k])
+        .expect("at least one form");
+    let mut best = forms[first].clone();
+    let mut cost = costs[first];
+    for k in 0..best.len() {
+        for form in forms {
+            if form[k] == best[k] {
+                continue;
+            }
+            let old = std::mem::replace(&mut best[k], form[k]);
+            let c = op_estimate(ctx, &best);
+            if c < cost {
+                cost = c;
+            } else {
+                best[k] = old;
+            }
+        }
+    }
+    best
+}
+
 /// G = ∂V/∂q.
 pub fn potential_gradient(ctx: &mut Ctx, v: Id, q: &[Id]) -> Vec<Id> {
     q.iter()
@@ -95,27 +165,7 @@ pub fn potential_gradient(ctx: &mut Ctx, v: Id, q: &[Id]) -> Vec<Id> {
 pub fn cheaper_form(ctx: &mut Ctx, entries: &[Id], limit: usize, params: &[Id]) -> Vec<Id> {
     let mut forms = vec![entries.to_vec()];
     forms.extend(horner_forms(ctx, entries, limit, &[&[][..], params]));
-    let costs: Vec<usize> = forms.iter().map(|f| op_estimate(ctx, f)).collect();
-    let first = (0..forms.len())
-        .min_by_key(|&k| costs[k])
-        .expect("three forms");
-    let mut best = forms[first].clone();
-    let mut cost = costs[first];
-    for k in 0..best.len() {
-        for form in &forms {
-            if form[k] == best[k] {
-                continue;
-            }
-            let old = std::mem::replace(&mut best[k], form[k]);
-            let c = op_estimate(ctx, &best);
-            if c < cost {
-                cost = c;
-            } else {
-                best[k] = old;
-            }
-        }
-    }
-    best
+    cheapest_mix(ctx, &forms)
 }
 
 /// `m` entry by entry replaced by [`cheaper_form`] of all its entries.
