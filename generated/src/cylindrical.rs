@@ -49,7 +49,7 @@ impl Default for Params {
 /// M(q) of eq. 1 (symmetric positive definite, Property 1).
 pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let q2 = q[1];
-    [[p.j13 + q2 * q2 * p.m23, 0.0, 0.0], [0.0, p.m23, 0.0], [0.0, 0.0, p.m3]]
+    [[fma(q2 * q2, p.m23, p.j13), 0.0, 0.0], [0.0, p.m23, 0.0], [0.0, 0.0, p.m3]]
 }
 /// C(q, q̇) of eq. 1, as written in the model.
 pub fn coriolis_matrix(
@@ -77,12 +77,12 @@ pub fn coriolis_times(
     let q2 = q[1];
     let dq1 = dq[0];
     let dq2 = dq[1];
-    [q2 * dq2 * p.m23 * v[0] + q2 * dq1 * p.m23 * v[1], -q2 * dq1 * p.m23 * v[0], 0.0]
+    [fma(q2 * dq1 * p.m23, v[1], q2 * dq2 * p.m23 * v[0]), -q2 * dq1 * p.m23 * v[0], 0.0]
 }
 /// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
 pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
     let q2 = q[1];
-    [(p.j13 + q2 * q2 * p.m23) * v[0], p.m23 * v[1], p.m3 * v[2]]
+    [fma(q2 * q2, p.m23, p.j13) * v[0], p.m23 * v[1], p.m3 * v[2]]
 }
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
 pub fn state_matrices(
@@ -92,7 +92,7 @@ pub fn state_matrices(
     let q2 = x[1];
     let dq1 = x[3];
     let dq2 = x[4];
-    let t0 = p.j13 + q2 * q2 * p.m23;
+    let t0 = fma(q2 * q2, p.m23, p.j13);
     (
         [
             [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
@@ -122,9 +122,9 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         dq1,
         dq2,
         dq3,
-        (u[0] - 2.0 * q2 * dq1 * dq2 * p.m23) / (p.j13 + q2 * q2 * p.m23),
-        (u[1] + q2 * dq1 * dq1 * p.m23) / p.m23,
-        (p.m3 * p.g + u[2]) / p.m3,
+        fma(-2.0 * q2 * dq1 * dq2, p.m23, u[0]) / fma(q2 * q2, p.m23, p.j13),
+        fma(q2 * dq1 * dq1, p.m23, u[1]) / p.m23,
+        fma(p.m3, p.g, u[2]) / p.m3,
     ]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
@@ -155,39 +155,58 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let s55 = s[18];
     let s56 = s[19];
     let s66 = s[20];
-    let t0 = p.j13 + q2 * q2 * p.m23;
+    let t0 = fma(q2 * q2, p.m23, p.j13);
     let t1 = -q2 * dq2 * p.m23 / t0;
     let t2 = -q2 * dq1 * p.m23 / t0;
     let t3 = q2 * dq1;
     let t4 = 1.0 / (t0 * t0 * p.r_weight[0]);
     let t5 = 1.0 / (p.m23 * p.m23 * p.r_weight[1]);
     let t6 = 1.0 / (p.m3 * p.m3 * p.r_weight[2]);
+    let t0_f = fma(-s15, t3, fma(-s14, t1, fma(s14 * s44, t4, -s11)));
+    let t1_f = fma(s15 * s55, t5, fma(-s14, t2, fma(s14 * s45, t4, -s12)));
+    let t2_f = fma(-s25, t3, fma(-s24, t1, fma(s24 * s44, t4, -s12)));
+    let t3_f = fma(s25 * s55, t5, fma(-s24, t2, fma(s24 * s45, t4, -s22)));
+    let t4_f = fma(-s35, t3, fma(-s34, t1, fma(s34 * s44, t4, -s13)));
+    let t5_f = fma(s35 * s55, t5, fma(-s34, t2, fma(s34 * s45, t4, -s23)));
+    let t6_f = fma(
+        -2.0 * s45,
+        t3,
+        fma(-2.0 * s44, t1, fma(-2.0, s14, s44 * s44 * t4) - p.q_weight[3]),
+    );
+    let t7_f = fma(-s45, t1, fma(-s44, t2, fma(s44 * s45, t4, -s15) - s24));
+    let t8_f = fma(-s56, t3, fma(-s46, t1, fma(s44 * s46, t4, -s16) - s34));
+    let t9_f = fma(
+        s55 * s55,
+        t5,
+        fma(-2.0 * s45, t2, fma(-2.0, s25, s45 * s45 * t4) - p.q_weight[4]),
+    );
+    let t10_f = fma(s55 * s56, t5, fma(-s46, t2, fma(s45 * s46, t4, -s26) - s35));
     [
-        s14 * s14 * t4 - p.q_weight[0] + s15 * s15 * t5 + s16 * s16 * t6,
-        s14 * s24 * t4 + s15 * s25 * t5 + s16 * s26 * t6,
-        s14 * s34 * t4 + s15 * s35 * t5 + s16 * s36 * t6,
-        s14 * s44 * t4 - s11 - s14 * t1 - s15 * t3 + s15 * s45 * t5 + s16 * s46 * t6,
-        s14 * s45 * t4 - s12 - s14 * t2 + s15 * s55 * t5 + s16 * s56 * t6,
-        s14 * s46 * t4 - s13 + s15 * s56 * t5 + s16 * s66 * t6,
-        s24 * s24 * t4 - p.q_weight[1] + s25 * s25 * t5 + s26 * s26 * t6,
-        s24 * s34 * t4 + s25 * s35 * t5 + s26 * s36 * t6,
-        s24 * s44 * t4 - s12 - s24 * t1 - s25 * t3 + s25 * s45 * t5 + s26 * s46 * t6,
-        s24 * s45 * t4 - s22 - s24 * t2 + s25 * s55 * t5 + s26 * s56 * t6,
-        s24 * s46 * t4 - s23 + s25 * s56 * t5 + s26 * s66 * t6,
-        s34 * s34 * t4 - p.q_weight[2] + s35 * s35 * t5 + s36 * s36 * t6,
-        s34 * s44 * t4 - s13 - s34 * t1 - s35 * t3 + s35 * s45 * t5 + s36 * s46 * t6,
-        s34 * s45 * t4 - s23 - s34 * t2 + s35 * s55 * t5 + s36 * s56 * t6,
-        s34 * s46 * t4 - s33 + s35 * s56 * t5 + s36 * s66 * t6,
-        s44 * s44 * t4 - 2.0 * s14 - p.q_weight[3] - 2.0 * s44 * t1 - 2.0 * s45 * t3
-            + s45 * s45 * t5 + s46 * s46 * t6,
-        s44 * s45 * t4 - s15 - s24 - s44 * t2 - s45 * t1 - s55 * t3 + s45 * s55 * t5
-            + s46 * s56 * t6,
-        s44 * s46 * t4 - s16 - s34 - s46 * t1 - s56 * t3 + s45 * s56 * t5
-            + s46 * s66 * t6,
-        s45 * s45 * t4 - 2.0 * s25 - p.q_weight[4] - 2.0 * s45 * t2 + s55 * s55 * t5
-            + s56 * s56 * t6,
-        s45 * s46 * t4 - s26 - s35 - s46 * t2 + s55 * s56 * t5 + s56 * s66 * t6,
-        s46 * s46 * t4 - 2.0 * s36 - p.q_weight[5] + s56 * s56 * t5 + s66 * s66 * t6,
+        fma(s16 * s16, t6, fma(s15 * s15, t5, fma(s14 * s14, t4, -p.q_weight[0]))),
+        fma(s16 * s26, t6, fma(s15 * s25, t5, s14 * s24 * t4)),
+        fma(s16 * s36, t6, fma(s15 * s35, t5, s14 * s34 * t4)),
+        fma(s16 * s46, t6, fma(s15 * s45, t5, t0_f)),
+        fma(s16 * s56, t6, t1_f),
+        fma(s16 * s66, t6, fma(s15 * s56, t5, fma(s14 * s46, t4, -s13))),
+        fma(s26 * s26, t6, fma(s25 * s25, t5, fma(s24 * s24, t4, -p.q_weight[1]))),
+        fma(s26 * s36, t6, fma(s25 * s35, t5, s24 * s34 * t4)),
+        fma(s26 * s46, t6, fma(s25 * s45, t5, t2_f)),
+        fma(s26 * s56, t6, t3_f),
+        fma(s26 * s66, t6, fma(s25 * s56, t5, fma(s24 * s46, t4, -s23))),
+        fma(s36 * s36, t6, fma(s35 * s35, t5, fma(s34 * s34, t4, -p.q_weight[2]))),
+        fma(s36 * s46, t6, fma(s35 * s45, t5, t4_f)),
+        fma(s36 * s56, t6, t5_f),
+        fma(s36 * s66, t6, fma(s35 * s56, t5, fma(s34 * s46, t4, -s33))),
+        fma(s46 * s46, t6, fma(s45 * s45, t5, t6_f)),
+        fma(s46 * s56, t6, fma(s45 * s55, t5, fma(-s55, t3, t7_f))),
+        fma(s46 * s66, t6, fma(s45 * s56, t5, t8_f)),
+        fma(s56 * s56, t6, t9_f),
+        fma(s56 * s66, t6, t10_f),
+        fma(
+            s66 * s66,
+            t6,
+            fma(s56 * s56, t5, fma(-2.0, s36, s46 * s46 * t4) - p.q_weight[5]),
+        ),
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -224,14 +243,13 @@ pub fn control(
     let t3 = dq1 - x_ref[3];
     let t4 = dq2 - x_ref[4];
     let t5 = dq3 - x_ref[5];
+    let t0_f = fma(s44, t3, fma(s34, t2, fma(s24, t1, s14 * t0)));
+    let t1_f = fma(s45, t3, fma(s35, t2, fma(s25, t1, s15 * t0)));
+    let t2_f = fma(s46, t3, fma(s36, t2, fma(s26, t1, s16 * t0)));
     [
-        -(s14 * t0 + s24 * t1 + s34 * t2 + s44 * t3 + s45 * t4 + s46 * t5)
-            / ((p.j13 + q2 * q2 * p.m23) * p.r_weight[0]),
-        -(s15 * t0 + s25 * t1 + s35 * t2 + s45 * t3 + s55 * t4 + s56 * t5)
-            / (p.m23 * p.r_weight[1]),
-        -p.m3 * p.g
-            - (s16 * t0 + s26 * t1 + s36 * t2 + s46 * t3 + s56 * t4 + s66 * t5)
-                / (p.m3 * p.r_weight[2]),
+        -fma(s46, t5, fma(s45, t4, t0_f)) / (fma(q2 * q2, p.m23, p.j13) * p.r_weight[0]),
+        -fma(s56, t5, fma(s55, t4, t1_f)) / (p.m23 * p.r_weight[1]),
+        -p.m3 * p.g - fma(s66, t5, fma(s56, t4, t2_f)) / (p.m3 * p.r_weight[2]),
     ]
 }
 /// ∂Ṡ/∂s of `riccati_rhs`, row k = packed Ṡ entry, column l = packed S entry.
@@ -262,7 +280,7 @@ pub fn riccati_jacobian_s(
     let s55 = s[18];
     let s56 = s[19];
     let s66 = s[20];
-    let t0 = p.j13 + q2 * q2 * p.m23;
+    let t0 = fma(q2 * q2, p.m23, p.j13);
     let t1 = -q2 * dq2 * p.m23 / t0;
     let t2 = -q2 * dq1 * p.m23 / t0;
     let t3 = q2 * dq1;
@@ -652,8 +670,8 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             0.0,
-            2.0 * t16 - 2.0 * t1,
-            2.0 * t17 - 2.0 * t3,
+            fma(-2.0, t1, 2.0 * t16),
+            fma(-2.0, t3, 2.0 * t17),
             2.0 * t18,
             0.0,
             0.0,
@@ -722,7 +740,7 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             0.0,
-            2.0 * t19 - 2.0 * t2,
+            fma(-2.0, t2, 2.0 * t19),
             0.0,
             2.0 * t20,
             2.0 * t21,
@@ -796,7 +814,7 @@ pub fn riccati_jacobian_x(
     let s46 = s[17];
     let s55 = s[18];
     let s56 = s[19];
-    let t0 = p.j13 + q2 * q2 * p.m23;
+    let t0 = fma(q2 * q2, p.m23, p.j13);
     let t1 = -4.0 * q2 * p.m23 / (t0 * t0 * t0 * p.r_weight[0]);
     let t2 = 2.0 * q2 * q2 * dq2 * p.m23 * p.m23 / (t0 * t0) - dq2 * p.m23 / t0;
     let t3 = -q2 * p.m23 / t0;
@@ -811,21 +829,21 @@ pub fn riccati_jacobian_x(
         [0.0, s14 * s14 * t1, 0.0, 0.0, 0.0, 0.0],
         [0.0, s14 * s24 * t1, 0.0, 0.0, 0.0, 0.0],
         [0.0, s14 * s34 * t1, 0.0, 0.0, 0.0, 0.0],
-        [0.0, s14 * s44 * t1 - s14 * t2 - dq1 * s15, 0.0, -q2 * s15, t4, 0.0],
-        [0.0, s14 * s45 * t1 - s14 * t5, 0.0, t4, 0.0, 0.0],
+        [0.0, fma(-dq1, s15, fma(-s14, t2, s14 * s44 * t1)), 0.0, -q2 * s15, t4, 0.0],
+        [0.0, fma(-s14, t5, s14 * s45 * t1), 0.0, t4, 0.0, 0.0],
         [0.0, s14 * s46 * t1, 0.0, 0.0, 0.0, 0.0],
         [0.0, s24 * s24 * t1, 0.0, 0.0, 0.0, 0.0],
         [0.0, s24 * s34 * t1, 0.0, 0.0, 0.0, 0.0],
-        [0.0, s24 * s44 * t1 - s24 * t2 - dq1 * s25, 0.0, -q2 * s25, t6, 0.0],
-        [0.0, s24 * s45 * t1 - s24 * t5, 0.0, t6, 0.0, 0.0],
+        [0.0, fma(-dq1, s25, fma(-s24, t2, s24 * s44 * t1)), 0.0, -q2 * s25, t6, 0.0],
+        [0.0, fma(-s24, t5, s24 * s45 * t1), 0.0, t6, 0.0, 0.0],
         [0.0, s24 * s46 * t1, 0.0, 0.0, 0.0, 0.0],
         [0.0, s34 * s34 * t1, 0.0, 0.0, 0.0, 0.0],
-        [0.0, s34 * s44 * t1 - s34 * t2 - dq1 * s35, 0.0, -q2 * s35, t7, 0.0],
-        [0.0, s34 * s45 * t1 - s34 * t5, 0.0, t7, 0.0, 0.0],
+        [0.0, fma(-dq1, s35, fma(-s34, t2, s34 * s44 * t1)), 0.0, -q2 * s35, t7, 0.0],
+        [0.0, fma(-s34, t5, s34 * s45 * t1), 0.0, t7, 0.0, 0.0],
         [0.0, s34 * s46 * t1, 0.0, 0.0, 0.0, 0.0],
         [
             0.0,
-            s44 * s44 * t1 - 2.0 * s44 * t2 - 2.0 * dq1 * s45,
+            fma(-2.0 * dq1, s45, fma(-2.0 * s44, t2, s44 * s44 * t1)),
             0.0,
             -2.0 * q2 * s45,
             -2.0 * t8,
@@ -833,15 +851,15 @@ pub fn riccati_jacobian_x(
         ],
         [
             0.0,
-            s44 * s45 * t1 - s44 * t5 - s45 * t2 - dq1 * s55,
+            fma(-dq1, s55, fma(-s45, t2, fma(-s44, t5, s44 * s45 * t1))),
             0.0,
-            -t8 - q2 * s55,
+            fma(-q2, s55, -t8),
             -t9,
             0.0,
         ],
-        [0.0, s44 * s46 * t1 - s46 * t2 - dq1 * s56, 0.0, -q2 * s56, t10, 0.0],
-        [0.0, s45 * s45 * t1 - 2.0 * s45 * t5, 0.0, -2.0 * t9, 0.0, 0.0],
-        [0.0, s45 * s46 * t1 - s46 * t5, 0.0, t10, 0.0, 0.0],
+        [0.0, fma(-dq1, s56, fma(-s46, t2, s44 * s46 * t1)), 0.0, -q2 * s56, t10, 0.0],
+        [0.0, fma(-2.0 * s45, t5, s45 * s45 * t1), 0.0, -2.0 * t9, 0.0, 0.0],
+        [0.0, fma(-s46, t5, s45 * s46 * t1), 0.0, t10, 0.0, 0.0],
         [0.0, s46 * s46 * t1, 0.0, 0.0, 0.0, 0.0],
     ]
 }
@@ -854,7 +872,7 @@ pub fn dynamics_jacobian(
     let q2 = x[1];
     let dq1 = x[3];
     let dq2 = x[4];
-    let t0 = p.j13 + q2 * q2 * p.m23;
+    let t0 = fma(q2 * q2, p.m23, p.j13);
     (
         [
             [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
@@ -862,7 +880,7 @@ pub fn dynamics_jacobian(
             [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
             [
                 0.0,
-                -2.0 * q2 * p.m23 * (u[0] - 2.0 * q2 * dq1 * dq2 * p.m23) / (t0 * t0)
+                -2.0 * q2 * p.m23 * fma(-2.0 * q2 * dq1 * dq2, p.m23, u[0]) / (t0 * t0)
                     - 2.0 * dq1 * dq2 * p.m23 / t0,
                 0.0,
                 -2.0 * q2 * dq2 * p.m23 / t0,
@@ -910,15 +928,17 @@ pub fn control_jacobian(
     let s55 = s[18];
     let s56 = s[19];
     let s66 = s[20];
-    let t0 = p.j13 + q2 * q2 * p.m23;
+    let t0 = fma(q2 * q2, p.m23, p.j13);
+    let t0_f = fma(
+        s44,
+        dq1 - x_ref[3],
+        fma(s34, q3 - x_ref[2], fma(s24, q2 - x_ref[1], s14 * (q1 - x_ref[0]))),
+    );
     [
         [
             -s14 / (t0 * p.r_weight[0]),
-            2.0 * q2 * p.m23
-                * (s14 * (q1 - x_ref[0]) + s24 * (q2 - x_ref[1]) + s34 * (q3 - x_ref[2])
-                    + s44 * (dq1 - x_ref[3]) + s45 * (dq2 - x_ref[4])
-                    + s46 * (dq3 - x_ref[5])) / (t0 * t0 * p.r_weight[0])
-                - s24 / (t0 * p.r_weight[0]),
+            2.0 * q2 * p.m23 * fma(s46, dq3 - x_ref[5], fma(s45, dq2 - x_ref[4], t0_f))
+                / (t0 * t0 * p.r_weight[0]) - s24 / (t0 * p.r_weight[0]),
             -s34 / (t0 * p.r_weight[0]),
             -s44 / (t0 * p.r_weight[0]),
             -s45 / (t0 * p.r_weight[0]),
@@ -992,4 +1012,13 @@ pub fn unpack(s: &[f64; RICCATI]) -> [[f64; STATE]; STATE] {
         [s[4], s[9], s[13], s[16], s[18], s[19]],
         [s[5], s[10], s[14], s[17], s[19], s[20]],
     ]
+}
+/// `a·b + c`: one fused multiply-add (`f64::mul_add`) where the target
+/// has FMA (`-C target-cpu=native` on current x86-64; every aarch64),
+/// else `a * b + c` with its two roundings.
+#[inline(always)]
+#[allow(dead_code)]
+fn fma(a: f64, b: f64, c: f64) -> f64 {
+    #[cfg(any(target_feature = "fma", target_arch = "aarch64"))] { a.mul_add(b, c) }
+    #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))] { a * b + c }
 }

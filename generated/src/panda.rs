@@ -321,282 +321,377 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let t19 = -t2 * t15;
     let t20 = -t2;
     let t21 = -t1;
-    let t22 = t3 * t16 + t4 * t14;
-    let t23 = t3 * t14 - t4 * t16;
+    let t22 = fma(t4, t14, t3 * t16);
+    let t23 = fma(-t4, t16, t3 * t14);
     let t24 = -t17;
     let t25 = p.o3y * t17;
-    let t26 = t3 * t18 + t4 * t13;
-    let t27 = t3 * t13 - t4 * t18;
+    let t26 = fma(t4, t13, t3 * t18);
+    let t27 = fma(-t4, t18, t3 * t13);
     let t28 = -t19;
     let t29 = p.o3y * t19;
     let t30 = t3 * t20;
     let t31 = -t4 * t20;
     let t32 = -t21;
-    let t33 = p.o1z + p.o3y * t21;
-    let t34 = t5 * t22 + t6 * t24;
-    let t35 = t5 * t24 - t6 * t22;
+    let t33 = fma(p.o3y, t21, p.o1z);
+    let t34 = fma(t6, t24, t5 * t22);
+    let t35 = fma(-t6, t22, t5 * t24);
     let t36 = -t23;
-    let t37 = t25 + p.o4x * t22;
-    let t38 = t5 * t26 + t6 * t28;
-    let t39 = t5 * t28 - t6 * t26;
+    let t37 = fma(p.o4x, t22, t25);
+    let t38 = fma(t6, t28, t5 * t26);
+    let t39 = fma(-t6, t26, t5 * t28);
     let t40 = -t27;
-    let t41 = t29 + p.o4x * t26;
-    let t42 = t5 * t30 + t6 * t32;
-    let t43 = t5 * t32 - t6 * t30;
+    let t41 = fma(p.o4x, t26, t29);
+    let t42 = fma(t6, t32, t5 * t30);
+    let t43 = fma(-t6, t30, t5 * t32);
     let t44 = -t31;
-    let t45 = t33 + p.o4x * t30;
-    let t46 = t7 * t34 - t8 * t36;
-    let t47 = -t8 * t34 - t7 * t36;
-    let t48 = t37 + p.o5x * t34 + p.o5y * t35;
-    let t49 = t7 * t38 - t8 * t40;
-    let t50 = -t8 * t38 - t7 * t40;
-    let t51 = t41 + p.o5x * t38 + p.o5y * t39;
-    let t52 = t7 * t42 - t8 * t44;
-    let t53 = -t8 * t42 - t7 * t44;
-    let t54 = t45 + p.o5x * t42 + p.o5y * t43;
-    let t55 = t9 * t46 + t10 * t35;
-    let t56 = t9 * t35 - t10 * t46;
+    let t45 = fma(p.o4x, t30, t33);
+    let t46 = fma(-t8, t36, t7 * t34);
+    let t47 = fma(-t7, t36, -t8 * t34);
+    let t48 = fma(p.o5y, t35, fma(p.o5x, t34, t37));
+    let t49 = fma(-t8, t40, t7 * t38);
+    let t50 = fma(-t7, t40, -t8 * t38);
+    let t51 = fma(p.o5y, t39, fma(p.o5x, t38, t41));
+    let t52 = fma(-t8, t44, t7 * t42);
+    let t53 = fma(-t7, t44, -t8 * t42);
+    let t54 = fma(p.o5y, t43, fma(p.o5x, t42, t45));
+    let t55 = fma(t10, t35, t9 * t46);
+    let t56 = fma(-t10, t46, t9 * t35);
     let t57 = -t47;
-    let t58 = t9 * t49 + t10 * t39;
-    let t59 = t9 * t39 - t10 * t49;
+    let t58 = fma(t10, t39, t9 * t49);
+    let t59 = fma(-t10, t49, t9 * t39);
     let t60 = -t50;
-    let t61 = t9 * t52 + t10 * t43;
-    let t62 = t9 * t43 - t10 * t52;
+    let t61 = fma(t10, t43, t9 * t52);
+    let t62 = fma(-t10, t52, t9 * t43);
     let t63 = -t53;
-    let t64 = t11 * t55 + t12 * t57;
-    let t65 = t11 * t57 - t12 * t55;
+    let t64 = fma(t12, t57, t11 * t55);
+    let t65 = fma(-t12, t55, t11 * t57);
     let t66 = -t56;
-    let t67 = t48 + p.o7x * t55;
-    let t68 = t11 * t58 + t12 * t60;
-    let t69 = t11 * t60 - t12 * t58;
+    let t67 = fma(p.o7x, t55, t48);
+    let t68 = fma(t12, t60, t11 * t58);
+    let t69 = fma(-t12, t58, t11 * t60);
     let t70 = -t59;
-    let t71 = t51 + p.o7x * t58;
-    let t72 = t11 * t61 + t12 * t63;
-    let t73 = t11 * t63 - t12 * t61;
+    let t71 = fma(p.o7x, t58, t51);
+    let t72 = fma(t12, t63, t11 * t61);
+    let t73 = fma(-t12, t61, t11 * t63);
     let t74 = -t62;
-    let t75 = t54 + p.o7x * t61;
-    let t76 = t11 * (p.i7yz - p.m7 * p.c7y * p.c7z)
-        + t12 * (p.i7xz - p.m7 * p.c7x * p.c7z);
-    let t77 = p.c1x * t13 + p.c1y * t14;
-    let t78 = p.c1x * t15 + p.c1y * t13;
+    let t75 = fma(p.o7x, t61, t54);
+    let t76 = fma(
+        t12,
+        fma(-p.m7 * p.c7x, p.c7z, p.i7xz),
+        t11 * fma(-p.m7 * p.c7y, p.c7z, p.i7yz),
+    );
+    let t77 = fma(p.c1y, t14, p.c1x * t13);
+    let t78 = fma(p.c1y, t13, p.c1x * t15);
     let t79 = p.o1z + p.c1z;
     let t80 = -p.o1z * t13;
     let t81 = p.o1z * t14;
-    let t82 = p.c2x * t16 + p.c2y * t17 + p.c2z * t14;
-    let t83 = p.c2x * t18 + p.c2y * t19 + p.c2z * t13;
-    let t84 = p.o1z + p.c2x * t20 + p.c2y * t21;
-    let t85 = p.i2xx * t16 + p.i2xy * t17 + p.i2xz * t14;
-    let t86 = p.i2xy * t16 + p.i2yy * t17 + p.i2yz * t14;
-    let t87 = p.i2xz * t16 + p.i2yz * t17 + p.i2zz * t14;
-    let t88 = p.i2xx * t18 + p.i2xy * t19 + p.i2xz * t13;
-    let t89 = p.i2xy * t18 + p.i2yy * t19 + p.i2yz * t13;
+    let t82 = fma(p.c2z, t14, fma(p.c2y, t17, p.c2x * t16));
+    let t83 = fma(p.c2z, t13, fma(p.c2y, t19, p.c2x * t18));
+    let t84 = fma(p.c2y, t21, fma(p.c2x, t20, p.o1z));
+    let t85 = fma(p.i2xz, t14, fma(p.i2xy, t17, p.i2xx * t16));
+    let t86 = fma(p.i2yz, t14, fma(p.i2yy, t17, p.i2xy * t16));
+    let t87 = fma(p.i2zz, t14, fma(p.i2yz, t17, p.i2xz * t16));
+    let t88 = fma(p.i2xz, t13, fma(p.i2xy, t19, p.i2xx * t18));
+    let t89 = fma(p.i2yz, t13, fma(p.i2yy, t19, p.i2xy * t18));
     let t90 = p.m2 * t82;
     let t91 = p.m2 * t83;
     let t92 = p.m2 * t84;
-    let t93 = p.m2 * (t82 * t82 + t83 * t83 + t84 * t84);
-    let t94 = t29 * t32 - t28 * t33;
-    let t95 = t24 * t33 - t25 * t32;
-    let t96 = t25 * t28 - t24 * t29;
-    let t97 = t25 + p.c3x * t22 + p.c3y * t23 + p.c3z * t24;
-    let t98 = t29 + p.c3x * t26 + p.c3y * t27 + p.c3z * t28;
-    let t99 = t33 + p.c3x * t30 + p.c3y * t31 + p.c3z * t32;
-    let t100 = p.i3xx * t22 + p.i3xy * t23 + p.i3xz * t24;
-    let t101 = p.i3xy * t22 + p.i3yy * t23 + p.i3yz * t24;
-    let t102 = p.i3xz * t22 + p.i3yz * t23 + p.i3zz * t24;
-    let t103 = p.i3xx * t26 + p.i3xy * t27 + p.i3xz * t28;
-    let t104 = p.i3xy * t26 + p.i3yy * t27 + p.i3yz * t28;
-    let t105 = p.i3xz * t26 + p.i3yz * t27 + p.i3zz * t28;
+    let t93 = p.m2 * fma(t84, t84, fma(t83, t83, t82 * t82));
+    let t94 = fma(-t28, t33, t29 * t32);
+    let t95 = fma(-t25, t32, t24 * t33);
+    let t96 = fma(-t24, t29, t25 * t28);
+    let t97 = fma(p.c3z, t24, fma(p.c3y, t23, fma(p.c3x, t22, t25)));
+    let t98 = fma(p.c3z, t28, fma(p.c3y, t27, fma(p.c3x, t26, t29)));
+    let t99 = fma(p.c3z, t32, fma(p.c3y, t31, fma(p.c3x, t30, t33)));
+    let t100 = fma(p.i3xz, t24, fma(p.i3xy, t23, p.i3xx * t22));
+    let t101 = fma(p.i3yz, t24, fma(p.i3yy, t23, p.i3xy * t22));
+    let t102 = fma(p.i3zz, t24, fma(p.i3yz, t23, p.i3xz * t22));
+    let t103 = fma(p.i3xz, t28, fma(p.i3xy, t27, p.i3xx * t26));
+    let t104 = fma(p.i3yz, t28, fma(p.i3yy, t27, p.i3xy * t26));
+    let t105 = fma(p.i3zz, t28, fma(p.i3yz, t27, p.i3xz * t26));
     let t106 = p.m3 * t97;
     let t107 = p.m3 * t98;
     let t108 = p.m3 * t99;
-    let t109 = p.m3 * (t97 * t97 + t98 * t98 + t99 * t99);
-    let t110 = t41 * t44 - t40 * t45;
-    let t111 = t36 * t45 - t37 * t44;
-    let t112 = t37 * t40 - t36 * t41;
-    let t113 = t37 + p.c4x * t34 + p.c4y * t35 + p.c4z * t36;
-    let t114 = t41 + p.c4x * t38 + p.c4y * t39 + p.c4z * t40;
-    let t115 = t45 + p.c4x * t42 + p.c4y * t43 + p.c4z * t44;
-    let t116 = p.i4xx * t34 + p.i4xy * t35 + p.i4xz * t36;
-    let t117 = p.i4xy * t34 + p.i4yy * t35 + p.i4yz * t36;
-    let t118 = p.i4xz * t34 + p.i4yz * t35 + p.i4zz * t36;
-    let t119 = p.i4xx * t38 + p.i4xy * t39 + p.i4xz * t40;
-    let t120 = p.i4xy * t38 + p.i4yy * t39 + p.i4yz * t40;
-    let t121 = p.i4xz * t38 + p.i4yz * t39 + p.i4zz * t40;
+    let t109 = p.m3 * fma(t99, t99, fma(t98, t98, t97 * t97));
+    let t110 = fma(-t40, t45, t41 * t44);
+    let t111 = fma(-t37, t44, t36 * t45);
+    let t112 = fma(-t36, t41, t37 * t40);
+    let t113 = fma(p.c4z, t36, fma(p.c4y, t35, fma(p.c4x, t34, t37)));
+    let t114 = fma(p.c4z, t40, fma(p.c4y, t39, fma(p.c4x, t38, t41)));
+    let t115 = fma(p.c4z, t44, fma(p.c4y, t43, fma(p.c4x, t42, t45)));
+    let t116 = fma(p.i4xz, t36, fma(p.i4xy, t35, p.i4xx * t34));
+    let t117 = fma(p.i4yz, t36, fma(p.i4yy, t35, p.i4xy * t34));
+    let t118 = fma(p.i4zz, t36, fma(p.i4yz, t35, p.i4xz * t34));
+    let t119 = fma(p.i4xz, t40, fma(p.i4xy, t39, p.i4xx * t38));
+    let t120 = fma(p.i4yz, t40, fma(p.i4yy, t39, p.i4xy * t38));
+    let t121 = fma(p.i4zz, t40, fma(p.i4yz, t39, p.i4xz * t38));
     let t122 = p.m4 * t113;
     let t123 = p.m4 * t114;
     let t124 = p.m4 * t115;
-    let t125 = p.m4 * (t113 * t113 + t114 * t114 + t115 * t115);
-    let t126 = t43 * t51 - t39 * t54;
-    let t127 = t35 * t54 - t43 * t48;
-    let t128 = t39 * t48 - t35 * t51;
-    let t129 = t48 + p.c5x * t46 + p.c5y * t47 + p.c5z * t35;
-    let t130 = t51 + p.c5x * t49 + p.c5y * t50 + p.c5z * t39;
-    let t131 = t54 + p.c5x * t52 + p.c5y * t53 + p.c5z * t43;
-    let t132 = p.i5xx * t46 + p.i5xy * t47 + p.i5xz * t35;
-    let t133 = p.i5xy * t46 + p.i5yy * t47 + p.i5yz * t35;
-    let t134 = p.i5xz * t46 + p.i5yz * t47 + p.i5zz * t35;
-    let t135 = p.i5xx * t49 + p.i5xy * t50 + p.i5xz * t39;
-    let t136 = p.i5xy * t49 + p.i5yy * t50 + p.i5yz * t39;
-    let t137 = p.i5xz * t49 + p.i5yz * t50 + p.i5zz * t39;
+    let t125 = p.m4 * fma(t115, t115, fma(t114, t114, t113 * t113));
+    let t126 = fma(-t39, t54, t43 * t51);
+    let t127 = fma(-t43, t48, t35 * t54);
+    let t128 = fma(-t35, t51, t39 * t48);
+    let t129 = fma(p.c5z, t35, fma(p.c5y, t47, fma(p.c5x, t46, t48)));
+    let t130 = fma(p.c5z, t39, fma(p.c5y, t50, fma(p.c5x, t49, t51)));
+    let t131 = fma(p.c5z, t43, fma(p.c5y, t53, fma(p.c5x, t52, t54)));
+    let t132 = fma(p.i5xz, t35, fma(p.i5xy, t47, p.i5xx * t46));
+    let t133 = fma(p.i5yz, t35, fma(p.i5yy, t47, p.i5xy * t46));
+    let t134 = fma(p.i5zz, t35, fma(p.i5yz, t47, p.i5xz * t46));
+    let t135 = fma(p.i5xz, t39, fma(p.i5xy, t50, p.i5xx * t49));
+    let t136 = fma(p.i5yz, t39, fma(p.i5yy, t50, p.i5xy * t49));
+    let t137 = fma(p.i5zz, t39, fma(p.i5yz, t50, p.i5xz * t49));
     let t138 = p.m5 * t129;
     let t139 = p.m5 * t130;
     let t140 = p.m5 * t131;
-    let t141 = p.m5 * (t129 * t129 + t130 * t130 + t131 * t131);
-    let t142 = t51 * t63 - t54 * t60;
-    let t143 = t54 * t57 - t48 * t63;
-    let t144 = t48 * t60 - t51 * t57;
-    let t145 = t48 + p.c6x * t55 + p.c6y * t56 + p.c6z * t57;
-    let t146 = t51 + p.c6x * t58 + p.c6y * t59 + p.c6z * t60;
-    let t147 = t54 + p.c6x * t61 + p.c6y * t62 + p.c6z * t63;
-    let t148 = p.i6xx * t55 + p.i6xy * t56 + p.i6xz * t57;
-    let t149 = p.i6xy * t55 + p.i6yy * t56 + p.i6yz * t57;
-    let t150 = p.i6xz * t55 + p.i6yz * t56 + p.i6zz * t57;
-    let t151 = p.i6xx * t58 + p.i6xy * t59 + p.i6xz * t60;
-    let t152 = p.i6xy * t58 + p.i6yy * t59 + p.i6yz * t60;
-    let t153 = p.i6xz * t58 + p.i6yz * t59 + p.i6zz * t60;
+    let t141 = p.m5 * fma(t131, t131, fma(t130, t130, t129 * t129));
+    let t142 = fma(-t54, t60, t51 * t63);
+    let t143 = fma(-t48, t63, t54 * t57);
+    let t144 = fma(-t51, t57, t48 * t60);
+    let t145 = fma(p.c6z, t57, fma(p.c6y, t56, fma(p.c6x, t55, t48)));
+    let t146 = fma(p.c6z, t60, fma(p.c6y, t59, fma(p.c6x, t58, t51)));
+    let t147 = fma(p.c6z, t63, fma(p.c6y, t62, fma(p.c6x, t61, t54)));
+    let t148 = fma(p.i6xz, t57, fma(p.i6xy, t56, p.i6xx * t55));
+    let t149 = fma(p.i6yz, t57, fma(p.i6yy, t56, p.i6xy * t55));
+    let t150 = fma(p.i6zz, t57, fma(p.i6yz, t56, p.i6xz * t55));
+    let t151 = fma(p.i6xz, t60, fma(p.i6xy, t59, p.i6xx * t58));
+    let t152 = fma(p.i6yz, t60, fma(p.i6yy, t59, p.i6xy * t58));
+    let t153 = fma(p.i6zz, t60, fma(p.i6yz, t59, p.i6xz * t58));
     let t154 = p.m6 * t145;
     let t155 = p.m6 * t146;
     let t156 = p.m6 * t147;
-    let t157 = p.m6 * (t145 * t145 + t146 * t146 + t147 * t147);
-    let t158 = t71 * t74 - t70 * t75;
-    let t159 = t66 * t75 - t67 * t74;
-    let t160 = t67 * t70 - t66 * t71;
-    let t161 = t67 + p.c7x * t64 + p.c7y * t65 + p.c7z * t66;
-    let t162 = t71 + p.c7x * t68 + p.c7y * t69 + p.c7z * t70;
-    let t163 = t75 + p.c7x * t72 + p.c7y * t73 + p.c7z * t74;
-    let t164 = p.i7xx * t64 + p.i7xy * t65 + p.i7xz * t66;
-    let t165 = p.i7xy * t64 + p.i7yy * t65 + p.i7yz * t66;
-    let t166 = p.i7xz * t64 + p.i7yz * t65 + p.i7zz * t66;
-    let t167 = p.i7xx * t68 + p.i7xy * t69 + p.i7xz * t70;
-    let t168 = p.i7xy * t68 + p.i7yy * t69 + p.i7yz * t70;
-    let t169 = p.i7xz * t68 + p.i7yz * t69 + p.i7zz * t70;
+    let t157 = p.m6 * fma(t147, t147, fma(t146, t146, t145 * t145));
+    let t158 = fma(-t70, t75, t71 * t74);
+    let t159 = fma(-t67, t74, t66 * t75);
+    let t160 = fma(-t66, t71, t67 * t70);
+    let t161 = fma(p.c7z, t66, fma(p.c7y, t65, fma(p.c7x, t64, t67)));
+    let t162 = fma(p.c7z, t70, fma(p.c7y, t69, fma(p.c7x, t68, t71)));
+    let t163 = fma(p.c7z, t74, fma(p.c7y, t73, fma(p.c7x, t72, t75)));
+    let t164 = fma(p.i7xz, t66, fma(p.i7xy, t65, p.i7xx * t64));
+    let t165 = fma(p.i7yz, t66, fma(p.i7yy, t65, p.i7xy * t64));
+    let t166 = fma(p.i7zz, t66, fma(p.i7yz, t65, p.i7xz * t64));
+    let t167 = fma(p.i7xz, t70, fma(p.i7xy, t69, p.i7xx * t68));
+    let t168 = fma(p.i7yz, t70, fma(p.i7yy, t69, p.i7xy * t68));
+    let t169 = fma(p.i7zz, t70, fma(p.i7yz, t69, p.i7xz * t68));
     let t170 = p.m7 * t161;
     let t171 = p.m7 * t162;
     let t172 = p.m7 * t163;
-    let t173 = p.m7 * (t161 * t161 + t162 * t162 + t163 * t163);
-    let t174 = (t64 * t164 + t65 * t165 + t66 * t166) - t161 * t170 + t173;
-    let t175 = (t68 * t164 + t69 * t165 + t70 * t166) - t162 * t170;
-    let t176 = (t72 * t164 + t73 * t165 + t74 * t166) - t163 * t170;
-    let t177 = (t68 * t167 + t69 * t168 + t70 * t169) + t173 - t162 * t171;
-    let t178 = (t72 * t167 + t73 * t168 + t74 * t169) - t163 * t171;
-    let t179 = (t72 * (p.i7xx * t72 + p.i7xy * t73 + p.i7xz * t74)
-        + t73 * (p.i7xy * t72 + p.i7yy * t73 + p.i7yz * t74)
-        + t74 * (p.i7xz * t72 + p.i7yz * t73 + p.i7zz * t74)) + t173 - t163 * t172;
-    let t180 = t66 * t174 + t70 * t175 + t74 * t176 + t160 * t171 - t159 * t172;
-    let t181 = t66 * t175 + t70 * t177 + t74 * t178 + t158 * t172 - t160 * t170;
-    let t182 = t66 * t176 + t70 * t178 + t74 * t179 + t159 * t170 - t158 * t171;
-    let t183 = p.m7 * t158 - t74 * t171 + t70 * t172;
-    let t184 = p.m7 * t159 - t66 * t172 + t74 * t170;
-    let t185 = p.m7 * t160 - t70 * t170 + t66 * t171;
+    let t173 = p.m7 * fma(t163, t163, fma(t162, t162, t161 * t161));
+    let t174 = fma(-t161, t170, fma(t66, t166, fma(t65, t165, t64 * t164))) + t173;
+    let t175 = fma(-t162, t170, fma(t70, t166, fma(t69, t165, t68 * t164)));
+    let t176 = fma(-t163, t170, fma(t74, t166, fma(t73, t165, t72 * t164)));
+    let t177 = fma(-t162, t171, fma(t70, t169, fma(t69, t168, t68 * t167)) + t173);
+    let t178 = fma(-t163, t171, fma(t74, t169, fma(t73, t168, t72 * t167)));
+    let t179 = fma(
+        -t163,
+        t172,
+        fma(
+            t74,
+            fma(p.i7zz, t74, fma(p.i7yz, t73, p.i7xz * t72)),
+            fma(
+                t73,
+                fma(p.i7yz, t74, fma(p.i7yy, t73, p.i7xy * t72)),
+                t72 * fma(p.i7xz, t74, fma(p.i7xy, t73, p.i7xx * t72)),
+            ),
+        ) + t173,
+    );
+    let t0_f = fma(t160, t171, fma(t74, t176, fma(t70, t175, t66 * t174)));
+    let t180 = fma(-t159, t172, t0_f);
+    let t1_f = fma(t158, t172, fma(t74, t178, fma(t70, t177, t66 * t175)));
+    let t181 = fma(-t160, t170, t1_f);
+    let t2_f = fma(t159, t170, fma(t74, t179, fma(t70, t178, t66 * t176)));
+    let t182 = fma(-t158, t171, t2_f);
+    let t183 = fma(t70, t172, fma(-t74, t171, p.m7 * t158));
+    let t184 = fma(t74, t170, fma(-t66, t172, p.m7 * t159));
+    let t185 = fma(t66, t171, fma(-t70, t170, p.m7 * t160));
     let t186 = p.m6 + p.m7;
     let t187 = t154 + t170;
     let t188 = t155 + t171;
     let t189 = t156 + t172;
-    let t190 = ((t55 * t148 + t56 * t149 + t57 * t150) - t145 * t154 + t157) + t174;
-    let t191 = ((t58 * t148 + t59 * t149 + t60 * t150) - t146 * t154) + t175;
-    let t192 = ((t61 * t148 + t62 * t149 + t63 * t150) - t147 * t154) + t176;
-    let t193 = ((t58 * t151 + t59 * t152 + t60 * t153) + t157 - t146 * t155) + t177;
-    let t194 = ((t61 * t151 + t62 * t152 + t63 * t153) - t147 * t155) + t178;
-    let t195 = ((t61 * (p.i6xx * t61 + p.i6xy * t62 + p.i6xz * t63)
-        + t62 * (p.i6xy * t61 + p.i6yy * t62 + p.i6yz * t63)
-        + t63 * (p.i6xz * t61 + p.i6yz * t62 + p.i6zz * t63)) + t157 - t147 * t156)
-        + t179;
-    let t196 = t57 * t190 + t60 * t191 + t63 * t192 + t144 * t188 - t143 * t189;
-    let t197 = t57 * t191 + t60 * t193 + t63 * t194 + t142 * t189 - t144 * t187;
-    let t198 = t57 * t192 + t60 * t194 + t63 * t195 + t143 * t187 - t142 * t188;
-    let t199 = t142 * t186 - t63 * t188 + t60 * t189;
-    let t200 = t143 * t186 - t57 * t189 + t63 * t187;
-    let t201 = t144 * t186 - t60 * t187 + t57 * t188;
+    let t190 = fma(-t145, t154, fma(t57, t150, fma(t56, t149, t55 * t148))) + t157
+        + t174;
+    let t191 = fma(-t146, t154, fma(t60, t150, fma(t59, t149, t58 * t148))) + t175;
+    let t192 = fma(-t147, t154, fma(t63, t150, fma(t62, t149, t61 * t148))) + t176;
+    let t193 = fma(-t146, t155, fma(t60, t153, fma(t59, t152, t58 * t151)) + t157)
+        + t177;
+    let t194 = fma(-t147, t155, fma(t63, t153, fma(t62, t152, t61 * t151))) + t178;
+    let t195 = fma(
+        -t147,
+        t156,
+        fma(
+            t63,
+            fma(p.i6zz, t63, fma(p.i6yz, t62, p.i6xz * t61)),
+            fma(
+                t62,
+                fma(p.i6yz, t63, fma(p.i6yy, t62, p.i6xy * t61)),
+                t61 * fma(p.i6xz, t63, fma(p.i6xy, t62, p.i6xx * t61)),
+            ),
+        ) + t157,
+    ) + t179;
+    let t3_f = fma(t144, t188, fma(t63, t192, fma(t60, t191, t57 * t190)));
+    let t196 = fma(-t143, t189, t3_f);
+    let t4_f = fma(t142, t189, fma(t63, t194, fma(t60, t193, t57 * t191)));
+    let t197 = fma(-t144, t187, t4_f);
+    let t5_f = fma(t143, t187, fma(t63, t195, fma(t60, t194, t57 * t192)));
+    let t198 = fma(-t142, t188, t5_f);
+    let t199 = fma(t60, t189, fma(-t63, t188, t142 * t186));
+    let t200 = fma(t63, t187, fma(-t57, t189, t143 * t186));
+    let t201 = fma(t57, t188, fma(-t60, t187, t144 * t186));
     let t202 = p.m5 + t186;
     let t203 = t138 + t187;
     let t204 = t139 + t188;
     let t205 = t140 + t189;
-    let t206 = ((t46 * t132 + t47 * t133 + t35 * t134) - t129 * t138 + t141) + t190;
-    let t207 = ((t49 * t132 + t50 * t133 + t39 * t134) - t130 * t138) + t191;
-    let t208 = ((t52 * t132 + t53 * t133 + t43 * t134) - t131 * t138) + t192;
-    let t209 = ((t49 * t135 + t50 * t136 + t39 * t137) + t141 - t130 * t139) + t193;
-    let t210 = ((t52 * t135 + t53 * t136 + t43 * t137) - t131 * t139) + t194;
-    let t211 = ((t52 * (p.i5xx * t52 + p.i5xy * t53 + p.i5xz * t43)
-        + t53 * (p.i5xy * t52 + p.i5yy * t53 + p.i5yz * t43)
-        + t43 * (p.i5xz * t52 + p.i5yz * t53 + p.i5zz * t43)) + t141 - t131 * t140)
-        + t195;
-    let t212 = t35 * t206 + t39 * t207 + t43 * t208 + t128 * t204 - t127 * t205;
-    let t213 = t35 * t207 + t39 * t209 + t43 * t210 + t126 * t205 - t128 * t203;
-    let t214 = t35 * t208 + t39 * t210 + t43 * t211 + t127 * t203 - t126 * t204;
-    let t215 = t126 * t202 - t43 * t204 + t39 * t205;
-    let t216 = t127 * t202 - t35 * t205 + t43 * t203;
-    let t217 = t128 * t202 - t39 * t203 + t35 * t204;
+    let t206 = fma(-t129, t138, fma(t35, t134, fma(t47, t133, t46 * t132))) + t141
+        + t190;
+    let t207 = fma(-t130, t138, fma(t39, t134, fma(t50, t133, t49 * t132))) + t191;
+    let t208 = fma(-t131, t138, fma(t43, t134, fma(t53, t133, t52 * t132))) + t192;
+    let t209 = fma(-t130, t139, fma(t39, t137, fma(t50, t136, t49 * t135)) + t141)
+        + t193;
+    let t210 = fma(-t131, t139, fma(t43, t137, fma(t53, t136, t52 * t135))) + t194;
+    let t211 = fma(
+        -t131,
+        t140,
+        fma(
+            t43,
+            fma(p.i5zz, t43, fma(p.i5yz, t53, p.i5xz * t52)),
+            fma(
+                t53,
+                fma(p.i5yz, t43, fma(p.i5yy, t53, p.i5xy * t52)),
+                t52 * fma(p.i5xz, t43, fma(p.i5xy, t53, p.i5xx * t52)),
+            ),
+        ) + t141,
+    ) + t195;
+    let t6_f = fma(t128, t204, fma(t43, t208, fma(t39, t207, t35 * t206)));
+    let t212 = fma(-t127, t205, t6_f);
+    let t7_f = fma(t126, t205, fma(t43, t210, fma(t39, t209, t35 * t207)));
+    let t213 = fma(-t128, t203, t7_f);
+    let t8_f = fma(t127, t203, fma(t43, t211, fma(t39, t210, t35 * t208)));
+    let t214 = fma(-t126, t204, t8_f);
+    let t215 = fma(t39, t205, fma(-t43, t204, t126 * t202));
+    let t216 = fma(t43, t203, fma(-t35, t205, t127 * t202));
+    let t217 = fma(t35, t204, fma(-t39, t203, t128 * t202));
     let t218 = p.m4 + t202;
     let t219 = t122 + t203;
     let t220 = t123 + t204;
     let t221 = t124 + t205;
-    let t222 = ((t34 * t116 + t35 * t117 + t36 * t118) - t113 * t122 + t125) + t206;
-    let t223 = ((t38 * t116 + t39 * t117 + t40 * t118) - t114 * t122) + t207;
-    let t224 = ((t42 * t116 + t43 * t117 + t44 * t118) - t115 * t122) + t208;
-    let t225 = ((t38 * t119 + t39 * t120 + t40 * t121) + t125 - t114 * t123) + t209;
-    let t226 = ((t42 * t119 + t43 * t120 + t44 * t121) - t115 * t123) + t210;
-    let t227 = ((t42 * (p.i4xx * t42 + p.i4xy * t43 + p.i4xz * t44)
-        + t43 * (p.i4xy * t42 + p.i4yy * t43 + p.i4yz * t44)
-        + t44 * (p.i4xz * t42 + p.i4yz * t43 + p.i4zz * t44)) + t125 - t115 * t124)
-        + t211;
-    let t228 = t36 * t222 + t40 * t223 + t44 * t224 + t112 * t220 - t111 * t221;
-    let t229 = t36 * t223 + t40 * t225 + t44 * t226 + t110 * t221 - t112 * t219;
-    let t230 = t36 * t224 + t40 * t226 + t44 * t227 + t111 * t219 - t110 * t220;
-    let t231 = t110 * t218 - t44 * t220 + t40 * t221;
-    let t232 = t111 * t218 - t36 * t221 + t44 * t219;
-    let t233 = t112 * t218 - t40 * t219 + t36 * t220;
+    let t222 = fma(-t113, t122, fma(t36, t118, fma(t35, t117, t34 * t116))) + t125
+        + t206;
+    let t223 = fma(-t114, t122, fma(t40, t118, fma(t39, t117, t38 * t116))) + t207;
+    let t224 = fma(-t115, t122, fma(t44, t118, fma(t43, t117, t42 * t116))) + t208;
+    let t225 = fma(-t114, t123, fma(t40, t121, fma(t39, t120, t38 * t119)) + t125)
+        + t209;
+    let t226 = fma(-t115, t123, fma(t44, t121, fma(t43, t120, t42 * t119))) + t210;
+    let t227 = fma(
+        -t115,
+        t124,
+        fma(
+            t44,
+            fma(p.i4zz, t44, fma(p.i4yz, t43, p.i4xz * t42)),
+            fma(
+                t43,
+                fma(p.i4yz, t44, fma(p.i4yy, t43, p.i4xy * t42)),
+                t42 * fma(p.i4xz, t44, fma(p.i4xy, t43, p.i4xx * t42)),
+            ),
+        ) + t125,
+    ) + t211;
+    let t9_f = fma(t112, t220, fma(t44, t224, fma(t40, t223, t36 * t222)));
+    let t228 = fma(-t111, t221, t9_f);
+    let t10_f = fma(t110, t221, fma(t44, t226, fma(t40, t225, t36 * t223)));
+    let t229 = fma(-t112, t219, t10_f);
+    let t11_f = fma(t111, t219, fma(t44, t227, fma(t40, t226, t36 * t224)));
+    let t230 = fma(-t110, t220, t11_f);
+    let t231 = fma(t40, t221, fma(-t44, t220, t110 * t218));
+    let t232 = fma(t44, t219, fma(-t36, t221, t111 * t218));
+    let t233 = fma(t36, t220, fma(-t40, t219, t112 * t218));
     let t234 = p.m3 + t218;
     let t235 = t106 + t219;
     let t236 = t107 + t220;
     let t237 = t108 + t221;
-    let t238 = ((t22 * t100 + t23 * t101 + t24 * t102) - t97 * t106 + t109) + t222;
-    let t239 = ((t26 * t100 + t27 * t101 + t28 * t102) - t98 * t106) + t223;
-    let t240 = ((t30 * t100 + t31 * t101 + t32 * t102) - t99 * t106) + t224;
-    let t241 = ((t26 * t103 + t27 * t104 + t28 * t105) + t109 - t98 * t107) + t225;
-    let t242 = ((t30 * t103 + t31 * t104 + t32 * t105) - t99 * t107) + t226;
-    let t243 = ((t30 * (p.i3xx * t30 + p.i3xy * t31 + p.i3xz * t32)
-        + t31 * (p.i3xy * t30 + p.i3yy * t31 + p.i3yz * t32)
-        + t32 * (p.i3xz * t30 + p.i3yz * t31 + p.i3zz * t32)) + t109 - t99 * t108)
-        + t227;
-    let t244 = t24 * t238 + t28 * t239 + t32 * t240 + t96 * t236 - t95 * t237;
-    let t245 = t24 * t239 + t28 * t241 + t32 * t242 + t94 * t237 - t96 * t235;
-    let t246 = t24 * t240 + t28 * t242 + t32 * t243 + t95 * t235 - t94 * t236;
-    let t247 = t94 * t234 - t32 * t236 + t28 * t237;
-    let t248 = t95 * t234 - t24 * t237 + t32 * t235;
+    let t238 = fma(-t97, t106, fma(t24, t102, fma(t23, t101, t22 * t100))) + t109 + t222;
+    let t239 = fma(-t98, t106, fma(t28, t102, fma(t27, t101, t26 * t100))) + t223;
+    let t240 = fma(-t99, t106, fma(t32, t102, fma(t31, t101, t30 * t100))) + t224;
+    let t241 = fma(-t98, t107, fma(t28, t105, fma(t27, t104, t26 * t103)) + t109) + t225;
+    let t242 = fma(-t99, t107, fma(t32, t105, fma(t31, t104, t30 * t103))) + t226;
+    let t243 = fma(
+        -t99,
+        t108,
+        fma(
+            t32,
+            fma(p.i3zz, t32, fma(p.i3yz, t31, p.i3xz * t30)),
+            fma(
+                t31,
+                fma(p.i3yz, t32, fma(p.i3yy, t31, p.i3xy * t30)),
+                t30 * fma(p.i3xz, t32, fma(p.i3xy, t31, p.i3xx * t30)),
+            ),
+        ) + t109,
+    ) + t227;
+    let t12_f = fma(t96, t236, fma(t32, t240, fma(t28, t239, t24 * t238)));
+    let t244 = fma(-t95, t237, t12_f);
+    let t13_f = fma(t94, t237, fma(t32, t242, fma(t28, t241, t24 * t239)));
+    let t245 = fma(-t96, t235, t13_f);
+    let t14_f = fma(t95, t235, fma(t32, t243, fma(t28, t242, t24 * t240)));
+    let t246 = fma(-t94, t236, t14_f);
+    let t247 = fma(t28, t237, fma(-t32, t236, t94 * t234));
+    let t248 = fma(t32, t235, fma(-t24, t237, t95 * t234));
     let t249 = p.m2 + t234;
     let t250 = t92 + t237;
-    let t251 = ((t18 * t85 + t19 * t86 + t13 * t87) - t83 * t90) + t239;
-    let t252 = t14 * (((t20 * t85 + t21 * t86) - t84 * t90) + t240)
-        + t13 * (((t20 * t88 + t21 * t89) - t84 * t91) + t242) + t81 * (t90 + t235)
-        - t80 * (t91 + t236);
-    let t253 = t14 * t244 + t13 * t245 + t80 * t247 + t81 * t248;
-    let t254 = t14 * t228 + t13 * t229 + t80 * t231 + t81 * t232;
-    let t255 = t14 * t212 + t13 * t213 + t80 * t215 + t81 * t216;
-    let t256 = t14 * t196 + t13 * t197 + t80 * t199 + t81 * t200;
-    let t257 = t14 * t180 + t13 * t181 + t80 * t183 + t81 * t184;
-    let t258 = t24 * t228 + t28 * t229 + t32 * t230 + t94 * t231 + t95 * t232
-        + t96 * t233;
-    let t259 = t24 * t212 + t28 * t213 + t32 * t214 + t94 * t215 + t95 * t216
-        + t96 * t217;
-    let t260 = t24 * t196 + t28 * t197 + t32 * t198 + t94 * t199 + t95 * t200
-        + t96 * t201;
-    let t261 = t24 * t180 + t28 * t181 + t32 * t182 + t94 * t183 + t95 * t184
-        + t96 * t185;
-    let t262 = t36 * t212 + t40 * t213 + t44 * t214 + t110 * t215 + t111 * t216
-        + t112 * t217;
-    let t263 = t36 * t196 + t40 * t197 + t44 * t198 + t110 * t199 + t111 * t200
-        + t112 * t201;
-    let t264 = t36 * t180 + t40 * t181 + t44 * t182 + t110 * t183 + t111 * t184
-        + t112 * t185;
-    let t265 = t35 * t196 + t39 * t197 + t43 * t198 + t126 * t199 + t127 * t200
-        + t128 * t201;
-    let t266 = t35 * t180 + t39 * t181 + t43 * t182 + t126 * t183 + t127 * t184
-        + t128 * t185;
+    let t251 = fma(-t83, t90, fma(t13, t87, fma(t19, t86, t18 * t85))) + t239;
+    let t252 = fma(
+        -t80,
+        t91 + t236,
+        fma(
+            t81,
+            t90 + t235,
+            fma(
+                t13,
+                fma(-t84, t91, fma(t21, t89, t20 * t88)) + t242,
+                t14 * (fma(-t84, t90, fma(t21, t86, t20 * t85)) + t240),
+            ),
+        ),
+    );
+    let t253 = fma(t81, t248, fma(t80, t247, fma(t13, t245, t14 * t244)));
+    let t254 = fma(t81, t232, fma(t80, t231, fma(t13, t229, t14 * t228)));
+    let t255 = fma(t81, t216, fma(t80, t215, fma(t13, t213, t14 * t212)));
+    let t256 = fma(t81, t200, fma(t80, t199, fma(t13, t197, t14 * t196)));
+    let t257 = fma(t81, t184, fma(t80, t183, fma(t13, t181, t14 * t180)));
+    let t15_f = fma(t94, t231, fma(t32, t230, fma(t28, t229, t24 * t228)));
+    let t258 = fma(t96, t233, fma(t95, t232, t15_f));
+    let t16_f = fma(t94, t215, fma(t32, t214, fma(t28, t213, t24 * t212)));
+    let t259 = fma(t96, t217, fma(t95, t216, t16_f));
+    let t17_f = fma(t94, t199, fma(t32, t198, fma(t28, t197, t24 * t196)));
+    let t260 = fma(t96, t201, fma(t95, t200, t17_f));
+    let t18_f = fma(t94, t183, fma(t32, t182, fma(t28, t181, t24 * t180)));
+    let t261 = fma(t96, t185, fma(t95, t184, t18_f));
+    let t19_f = fma(t110, t215, fma(t44, t214, fma(t40, t213, t36 * t212)));
+    let t262 = fma(t112, t217, fma(t111, t216, t19_f));
+    let t20_f = fma(t110, t199, fma(t44, t198, fma(t40, t197, t36 * t196)));
+    let t263 = fma(t112, t201, fma(t111, t200, t20_f));
+    let t21_f = fma(t110, t183, fma(t44, t182, fma(t40, t181, t36 * t180)));
+    let t264 = fma(t112, t185, fma(t111, t184, t21_f));
+    let t22_f = fma(t126, t199, fma(t43, t198, fma(t39, t197, t35 * t196)));
+    let t265 = fma(t128, t201, fma(t127, t200, t22_f));
+    let t23_f = fma(t126, t183, fma(t43, t182, fma(t39, t181, t35 * t180)));
+    let t266 = fma(t128, t185, fma(t127, t184, t23_f));
+    let t24_f = fma(t94, t247, fma(t32, t246, fma(t28, t245, t24 * t244)));
+    let t25_f = fma(t110, t231, fma(t44, t230, fma(t40, t229, t36 * t228)));
+    let t26_f = fma(t126, t215, fma(t43, t214, fma(t39, t213, t35 * t212)));
+    let t27_f = fma(t142, t199, fma(t63, t198, fma(t60, t197, t57 * t196)));
     [
         [
-            (p.i1zz + p.m1 * (t77 * t77 + t78 * t78 + t79 * t79) - t79 * (p.m1 * t79))
-                + (((t20 * (p.i2xx * t20 + p.i2xy * t21)
-                    + t21 * (p.i2xy * t20 + p.i2yy * t21)) + t93 - t84 * t92) + t243),
+            fma(
+                -t79,
+                p.m1 * t79,
+                fma(p.m1, fma(t79, t79, fma(t78, t78, t77 * t77)), p.i1zz),
+            )
+                + (fma(
+                    -t84,
+                    t92,
+                    fma(
+                        t21,
+                        fma(p.i2yy, t21, p.i2xy * t20),
+                        t20 * fma(p.i2xy, t21, p.i2xx * t20),
+                    ) + t93,
+                ) + t243),
             t252,
             t246,
             t230,
@@ -606,16 +701,46 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
         ],
         [
             t252,
-            t14
-                * (t14 * (((t16 * t85 + t17 * t86 + t14 * t87) - t82 * t90 + t93) + t238)
-                    + t13 * t251 - t81 * t250)
-                + t13
-                    * (t14 * t251
-                        + t13
-                            * (((t18 * t88 + t19 * t89
-                                + t13 * (p.i2xz * t18 + p.i2yz * t19 + p.i2zz * t13)) + t93
-                                - t83 * t91) + t241) + t80 * t250)
-                + t80 * (t80 * t249 + t13 * t250) + t81 * (t81 * t249 - t14 * t250),
+            fma(
+                t81,
+                fma(-t14, t250, t81 * t249),
+                fma(
+                    t80,
+                    fma(t13, t250, t80 * t249),
+                    fma(
+                        t13,
+                        fma(
+                            t80,
+                            t250,
+                            fma(
+                                t13,
+                                fma(
+                                    -t83,
+                                    t91,
+                                    fma(
+                                        t13,
+                                        fma(p.i2zz, t13, fma(p.i2yz, t19, p.i2xz * t18)),
+                                        fma(t19, t89, t18 * t88),
+                                    ) + t93,
+                                ) + t241,
+                                t14 * t251,
+                            ),
+                        ),
+                        t14
+                            * fma(
+                                -t81,
+                                t250,
+                                fma(
+                                    t13,
+                                    t251,
+                                    t14
+                                        * (fma(-t82, t90, fma(t14, t87, fma(t17, t86, t16 * t85)))
+                                            + t93 + t238),
+                                ),
+                            ),
+                    ),
+                ),
+            ),
             t253,
             t254,
             t255,
@@ -625,43 +750,15 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
         [
             t246,
             t253,
-            t24 * t244 + t28 * t245 + t32 * t246 + t94 * t247 + t95 * t248
-                + t96 * (t96 * t234 - t28 * t235 + t24 * t236),
+            fma(t96, fma(t24, t236, fma(-t28, t235, t96 * t234)), fma(t95, t248, t24_f)),
             t258,
             t259,
             t260,
             t261,
         ],
-        [
-            t230,
-            t254,
-            t258,
-            t36 * t228 + t40 * t229 + t44 * t230 + t110 * t231 + t111 * t232
-                + t112 * t233,
-            t262,
-            t263,
-            t264,
-        ],
-        [
-            t214,
-            t255,
-            t259,
-            t262,
-            t35 * t212 + t39 * t213 + t43 * t214 + t126 * t215 + t127 * t216
-                + t128 * t217,
-            t265,
-            t266,
-        ],
-        [
-            t198,
-            t256,
-            t260,
-            t263,
-            t265,
-            t57 * t196 + t60 * t197 + t63 * t198 + t142 * t199 + t143 * t200
-                + t144 * t201,
-            t76,
-        ],
+        [t230, t254, t258, fma(t112, t233, fma(t111, t232, t25_f)), t262, t263, t264],
+        [t214, t255, t259, t262, fma(t128, t217, fma(t127, t216, t26_f)), t265, t266],
+        [t198, t256, t260, t263, t265, fma(t144, t201, fma(t143, t200, t27_f)), t76],
         [
             t182,
             t257,
@@ -669,7 +766,7 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
             t264,
             t266,
             t76,
-            p.i7zz + p.m7 * (p.c7y * p.c7y + p.c7x * p.c7x),
+            fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz),
         ],
     ]
 }
@@ -715,62 +812,62 @@ pub fn coriolis_matrix(
     let t19 = -t2 * t15;
     let t20 = -t2;
     let t21 = -t1;
-    let t22 = t3 * t16 + t4 * t14;
-    let t23 = t3 * t14 - t4 * t16;
+    let t22 = fma(t4, t14, t3 * t16);
+    let t23 = fma(-t4, t16, t3 * t14);
     let t24 = -t17;
     let t25 = p.o3y * t17;
-    let t26 = t3 * t18 + t4 * t13;
-    let t27 = t3 * t13 - t4 * t18;
+    let t26 = fma(t4, t13, t3 * t18);
+    let t27 = fma(-t4, t18, t3 * t13);
     let t28 = -t19;
     let t29 = p.o3y * t19;
     let t30 = t3 * t20;
     let t31 = -t4 * t20;
     let t32 = -t21;
-    let t33 = p.o1z + p.o3y * t21;
-    let t34 = t5 * t22 + t6 * t24;
-    let t35 = t5 * t24 - t6 * t22;
+    let t33 = fma(p.o3y, t21, p.o1z);
+    let t34 = fma(t6, t24, t5 * t22);
+    let t35 = fma(-t6, t22, t5 * t24);
     let t36 = -t23;
-    let t37 = t25 + p.o4x * t22;
-    let t38 = t5 * t26 + t6 * t28;
-    let t39 = t5 * t28 - t6 * t26;
+    let t37 = fma(p.o4x, t22, t25);
+    let t38 = fma(t6, t28, t5 * t26);
+    let t39 = fma(-t6, t26, t5 * t28);
     let t40 = -t27;
-    let t41 = t29 + p.o4x * t26;
-    let t42 = t5 * t30 + t6 * t32;
-    let t43 = t5 * t32 - t6 * t30;
+    let t41 = fma(p.o4x, t26, t29);
+    let t42 = fma(t6, t32, t5 * t30);
+    let t43 = fma(-t6, t30, t5 * t32);
     let t44 = -t31;
-    let t45 = t33 + p.o4x * t30;
-    let t46 = t7 * t34 - t8 * t36;
-    let t47 = -t8 * t34 - t7 * t36;
-    let t48 = t37 + p.o5x * t34 + p.o5y * t35;
-    let t49 = t7 * t38 - t8 * t40;
-    let t50 = -t8 * t38 - t7 * t40;
-    let t51 = t41 + p.o5x * t38 + p.o5y * t39;
-    let t52 = t7 * t42 - t8 * t44;
-    let t53 = -t8 * t42 - t7 * t44;
-    let t54 = t45 + p.o5x * t42 + p.o5y * t43;
-    let t55 = t9 * t46 + t10 * t35;
-    let t56 = t9 * t35 - t10 * t46;
+    let t45 = fma(p.o4x, t30, t33);
+    let t46 = fma(-t8, t36, t7 * t34);
+    let t47 = fma(-t7, t36, -t8 * t34);
+    let t48 = fma(p.o5y, t35, fma(p.o5x, t34, t37));
+    let t49 = fma(-t8, t40, t7 * t38);
+    let t50 = fma(-t7, t40, -t8 * t38);
+    let t51 = fma(p.o5y, t39, fma(p.o5x, t38, t41));
+    let t52 = fma(-t8, t44, t7 * t42);
+    let t53 = fma(-t7, t44, -t8 * t42);
+    let t54 = fma(p.o5y, t43, fma(p.o5x, t42, t45));
+    let t55 = fma(t10, t35, t9 * t46);
+    let t56 = fma(-t10, t46, t9 * t35);
     let t57 = -t47;
-    let t58 = t9 * t49 + t10 * t39;
-    let t59 = t9 * t39 - t10 * t49;
+    let t58 = fma(t10, t39, t9 * t49);
+    let t59 = fma(-t10, t49, t9 * t39);
     let t60 = -t50;
-    let t61 = t9 * t52 + t10 * t43;
-    let t62 = t9 * t43 - t10 * t52;
+    let t61 = fma(t10, t43, t9 * t52);
+    let t62 = fma(-t10, t52, t9 * t43);
     let t63 = -t53;
-    let t64 = t11 * t55 + t12 * t57;
-    let t65 = t11 * t57 - t12 * t55;
+    let t64 = fma(t12, t57, t11 * t55);
+    let t65 = fma(-t12, t55, t11 * t57);
     let t66 = -t56;
-    let t67 = t48 + p.o7x * t55;
-    let t68 = t11 * t58 + t12 * t60;
-    let t69 = t11 * t60 - t12 * t58;
+    let t67 = fma(p.o7x, t55, t48);
+    let t68 = fma(t12, t60, t11 * t58);
+    let t69 = fma(-t12, t58, t11 * t60);
     let t70 = -t59;
-    let t71 = t51 + p.o7x * t58;
-    let t72 = t11 * t61 + t12 * t63;
-    let t73 = t11 * t63 - t12 * t61;
+    let t71 = fma(p.o7x, t58, t51);
+    let t72 = fma(t12, t63, t11 * t61);
+    let t73 = fma(-t12, t61, t11 * t63);
     let t74 = -t62;
-    let t75 = t54 + p.o7x * t61;
-    let t76 = p.c1x * t13 + p.c1y * t14;
-    let t77 = p.c1x * t15 + p.c1y * t13;
+    let t75 = fma(p.o7x, t61, t54);
+    let t76 = fma(p.c1y, t14, p.c1x * t13);
+    let t77 = fma(p.c1y, t13, p.c1x * t15);
     let t78 = -p.o1z * t13;
     let t79 = p.o1z * t14;
     let t80 = dq2 * t14;
@@ -779,326 +876,369 @@ pub fn coriolis_matrix(
     let t83 = dq2 * t79;
     let t84 = -dq1 * t13;
     let t85 = dq1 * t14;
-    let t86 = t13 * t80 - t14 * t81;
+    let t86 = fma(-t14, t81, t13 * t80);
     let t87 = -dq1 * t79;
     let t88 = dq1 * t78;
-    let t89 = t79 * t80 - t78 * t81 + t13 * t82 - t14 * t83;
-    let t90 = p.c2x * t16 + p.c2y * t17 + p.c2z * t14;
-    let t91 = p.c2x * t18 + p.c2y * t19 + p.c2z * t13;
-    let t92 = p.o1z + p.c2x * t20 + p.c2y * t21;
-    let t93 = p.i2xx * t16 + p.i2xy * t17 + p.i2xz * t14;
-    let t94 = p.i2xy * t16 + p.i2yy * t17 + p.i2yz * t14;
-    let t95 = p.i2xz * t16 + p.i2yz * t17 + p.i2zz * t14;
-    let t96 = p.i2xx * t18 + p.i2xy * t19 + p.i2xz * t13;
-    let t97 = p.i2xy * t18 + p.i2yy * t19 + p.i2yz * t13;
-    let t98 = t16 * t93 + t17 * t94 + t14 * t95;
-    let t99 = t18 * t93 + t19 * t94 + t13 * t95;
-    let t100 = t20 * t93 + t21 * t94;
-    let t101 = t18 * t96 + t19 * t97
-        + t13 * (p.i2xz * t18 + p.i2yz * t19 + p.i2zz * t13);
-    let t102 = t20 * t96 + t21 * t97;
-    let t103 = t20 * (p.i2xx * t20 + p.i2xy * t21) + t21 * (p.i2xy * t20 + p.i2yy * t21);
+    let t89 = fma(-t14, t83, fma(t13, t82, fma(-t78, t81, t79 * t80)));
+    let t90 = fma(p.c2z, t14, fma(p.c2y, t17, p.c2x * t16));
+    let t91 = fma(p.c2z, t13, fma(p.c2y, t19, p.c2x * t18));
+    let t92 = fma(p.c2y, t21, fma(p.c2x, t20, p.o1z));
+    let t93 = fma(p.i2xz, t14, fma(p.i2xy, t17, p.i2xx * t16));
+    let t94 = fma(p.i2yz, t14, fma(p.i2yy, t17, p.i2xy * t16));
+    let t95 = fma(p.i2zz, t14, fma(p.i2yz, t17, p.i2xz * t16));
+    let t96 = fma(p.i2xz, t13, fma(p.i2xy, t19, p.i2xx * t18));
+    let t97 = fma(p.i2yz, t13, fma(p.i2yy, t19, p.i2xy * t18));
+    let t98 = fma(t14, t95, fma(t17, t94, t16 * t93));
+    let t99 = fma(t13, t95, fma(t19, t94, t18 * t93));
+    let t100 = fma(t21, t94, t20 * t93);
+    let t101 = fma(
+        t13,
+        fma(p.i2zz, t13, fma(p.i2yz, t19, p.i2xz * t18)),
+        fma(t19, t97, t18 * t96),
+    );
+    let t102 = fma(t21, t97, t20 * t96);
+    let t103 = fma(
+        t21,
+        fma(p.i2yy, t21, p.i2xy * t20),
+        t20 * fma(p.i2xy, t21, p.i2xx * t20),
+    );
     let t104 = p.m2 * t90;
     let t105 = p.m2 * t91;
     let t106 = p.m2 * t92;
-    let t107 = p.m2 * (t90 * t90 + t91 * t91 + t92 * t92);
-    let t108 = t98 - t90 * t104 + t107;
-    let t109 = t99 - t91 * t104;
-    let t110 = t100 - t92 * t104;
-    let t111 = t101 + t107 - t91 * t105;
-    let t112 = t102 - t92 * t105;
-    let t113 = t103 + t107 - t92 * t106;
-    let t114 = t82 + t81 * t92 - dq1 * t91;
-    let t115 = t83 + dq1 * t90 - t80 * t92;
-    let t116 = t80 * t91 - t81 * t90;
+    let t107 = p.m2 * fma(t92, t92, fma(t91, t91, t90 * t90));
+    let t108 = fma(-t90, t104, t98) + t107;
+    let t109 = fma(-t91, t104, t99);
+    let t110 = fma(-t92, t104, t100);
+    let t111 = fma(-t91, t105, t101 + t107);
+    let t112 = fma(-t92, t105, t102);
+    let t113 = fma(-t92, t106, t103 + t107);
+    let t114 = fma(-dq1, t91, fma(t81, t92, t82));
+    let t115 = fma(-t80, t92, fma(dq1, t90, t83));
+    let t116 = fma(-t81, t90, t80 * t91);
     let t117 = t81 * t100;
     let t118 = dq1 * t99;
     let t119 = t80 * t102;
     let t120 = p.m2 * t114;
     let t121 = p.m2 * t115;
     let t122 = p.m2 * t116;
-    let t123 = p.m2 * (t90 * t114 + t91 * t115 + t92 * t116);
-    let t124 = t29 * t32 - t28 * t33;
-    let t125 = t24 * t33 - t25 * t32;
-    let t126 = t25 * t28 - t24 * t29;
-    let t127 = t80 + dq3 * t24;
-    let t128 = t81 + dq3 * t28;
-    let t129 = dq1 + dq3 * t32;
-    let t130 = t82 + dq3 * t124;
-    let t131 = t83 + dq3 * t125;
+    let t123 = p.m2 * fma(t92, t116, fma(t91, t115, t90 * t114));
+    let t124 = fma(-t28, t33, t29 * t32);
+    let t125 = fma(-t25, t32, t24 * t33);
+    let t126 = fma(-t24, t29, t25 * t28);
+    let t127 = fma(dq3, t24, t80);
+    let t128 = fma(dq3, t28, t81);
+    let t129 = fma(dq3, t32, dq1);
+    let t130 = fma(dq3, t124, t82);
+    let t131 = fma(dq3, t125, t83);
     let t132 = dq3 * t126;
-    let t133 = t32 * t128 - t28 * t129;
-    let t134 = t24 * t129 - t32 * t127;
-    let t135 = t28 * t127 - t24 * t128;
-    let t136 = t126 * t128 - t125 * t129 + t32 * t131 - t28 * t132;
-    let t137 = t124 * t129 - t126 * t127 + t24 * t132 - t32 * t130;
-    let t138 = t125 * t127 - t124 * t128 + t28 * t130 - t24 * t131;
-    let t139 = t25 + p.c3x * t22 + p.c3y * t23 + p.c3z * t24;
-    let t140 = t29 + p.c3x * t26 + p.c3y * t27 + p.c3z * t28;
-    let t141 = t33 + p.c3x * t30 + p.c3y * t31 + p.c3z * t32;
-    let t142 = p.i3xx * t22 + p.i3xy * t23 + p.i3xz * t24;
-    let t143 = p.i3xy * t22 + p.i3yy * t23 + p.i3yz * t24;
-    let t144 = p.i3xz * t22 + p.i3yz * t23 + p.i3zz * t24;
-    let t145 = p.i3xx * t26 + p.i3xy * t27 + p.i3xz * t28;
-    let t146 = p.i3xy * t26 + p.i3yy * t27 + p.i3yz * t28;
-    let t147 = p.i3xz * t26 + p.i3yz * t27 + p.i3zz * t28;
-    let t148 = t22 * t142 + t23 * t143 + t24 * t144;
-    let t149 = t26 * t142 + t27 * t143 + t28 * t144;
-    let t150 = t30 * t142 + t31 * t143 + t32 * t144;
-    let t151 = t26 * t145 + t27 * t146 + t28 * t147;
-    let t152 = t30 * t145 + t31 * t146 + t32 * t147;
-    let t153 = t30 * (p.i3xx * t30 + p.i3xy * t31 + p.i3xz * t32)
-        + t31 * (p.i3xy * t30 + p.i3yy * t31 + p.i3yz * t32)
-        + t32 * (p.i3xz * t30 + p.i3yz * t31 + p.i3zz * t32);
+    let t133 = fma(-t28, t129, t32 * t128);
+    let t134 = fma(-t32, t127, t24 * t129);
+    let t135 = fma(-t24, t128, t28 * t127);
+    let t136 = fma(-t28, t132, fma(t32, t131, fma(-t125, t129, t126 * t128)));
+    let t137 = fma(-t32, t130, fma(t24, t132, fma(-t126, t127, t124 * t129)));
+    let t138 = fma(-t24, t131, fma(t28, t130, fma(-t124, t128, t125 * t127)));
+    let t139 = fma(p.c3z, t24, fma(p.c3y, t23, fma(p.c3x, t22, t25)));
+    let t140 = fma(p.c3z, t28, fma(p.c3y, t27, fma(p.c3x, t26, t29)));
+    let t141 = fma(p.c3z, t32, fma(p.c3y, t31, fma(p.c3x, t30, t33)));
+    let t142 = fma(p.i3xz, t24, fma(p.i3xy, t23, p.i3xx * t22));
+    let t143 = fma(p.i3yz, t24, fma(p.i3yy, t23, p.i3xy * t22));
+    let t144 = fma(p.i3zz, t24, fma(p.i3yz, t23, p.i3xz * t22));
+    let t145 = fma(p.i3xz, t28, fma(p.i3xy, t27, p.i3xx * t26));
+    let t146 = fma(p.i3yz, t28, fma(p.i3yy, t27, p.i3xy * t26));
+    let t147 = fma(p.i3zz, t28, fma(p.i3yz, t27, p.i3xz * t26));
+    let t148 = fma(t24, t144, fma(t23, t143, t22 * t142));
+    let t149 = fma(t28, t144, fma(t27, t143, t26 * t142));
+    let t150 = fma(t32, t144, fma(t31, t143, t30 * t142));
+    let t151 = fma(t28, t147, fma(t27, t146, t26 * t145));
+    let t152 = fma(t32, t147, fma(t31, t146, t30 * t145));
+    let t153 = fma(
+        t32,
+        fma(p.i3zz, t32, fma(p.i3yz, t31, p.i3xz * t30)),
+        fma(
+            t31,
+            fma(p.i3yz, t32, fma(p.i3yy, t31, p.i3xy * t30)),
+            t30 * fma(p.i3xz, t32, fma(p.i3xy, t31, p.i3xx * t30)),
+        ),
+    );
     let t154 = p.m3 * t139;
     let t155 = p.m3 * t140;
     let t156 = p.m3 * t141;
-    let t157 = p.m3 * (t139 * t139 + t140 * t140 + t141 * t141);
-    let t158 = t148 - t139 * t154 + t157;
-    let t159 = t149 - t140 * t154;
-    let t160 = t150 - t141 * t154;
-    let t161 = t151 + t157 - t140 * t155;
-    let t162 = t152 - t141 * t155;
-    let t163 = t153 + t157 - t141 * t156;
-    let t164 = t130 + t128 * t141 - t129 * t140;
-    let t165 = t131 + t129 * t139 - t127 * t141;
-    let t166 = t132 + t127 * t140 - t128 * t139;
+    let t157 = p.m3 * fma(t141, t141, fma(t140, t140, t139 * t139));
+    let t158 = fma(-t139, t154, t148) + t157;
+    let t159 = fma(-t140, t154, t149);
+    let t160 = fma(-t141, t154, t150);
+    let t161 = fma(-t140, t155, t151 + t157);
+    let t162 = fma(-t141, t155, t152);
+    let t163 = fma(-t141, t156, t153 + t157);
+    let t164 = fma(-t129, t140, fma(t128, t141, t130));
+    let t165 = fma(-t127, t141, fma(t129, t139, t131));
+    let t166 = fma(-t128, t139, fma(t127, t140, t132));
     let t167 = t128 * t150;
     let t168 = t129 * t149;
     let t169 = t127 * t152;
     let t170 = p.m3 * t164;
     let t171 = p.m3 * t165;
     let t172 = p.m3 * t166;
-    let t173 = p.m3 * (t139 * t164 + t140 * t165 + t141 * t166);
-    let t174 = t41 * t44 - t40 * t45;
-    let t175 = t36 * t45 - t37 * t44;
-    let t176 = t37 * t40 - t36 * t41;
-    let t177 = t127 + dq4 * t36;
-    let t178 = t128 + dq4 * t40;
-    let t179 = t129 + dq4 * t44;
-    let t180 = t130 + dq4 * t174;
-    let t181 = t131 + dq4 * t175;
-    let t182 = t132 + dq4 * t176;
-    let t183 = t44 * t178 - t40 * t179;
-    let t184 = t36 * t179 - t44 * t177;
-    let t185 = t40 * t177 - t36 * t178;
-    let t186 = t176 * t178 - t175 * t179 + t44 * t181 - t40 * t182;
-    let t187 = t174 * t179 - t176 * t177 + t36 * t182 - t44 * t180;
-    let t188 = t175 * t177 - t174 * t178 + t40 * t180 - t36 * t181;
-    let t189 = t37 + p.c4x * t34 + p.c4y * t35 + p.c4z * t36;
-    let t190 = t41 + p.c4x * t38 + p.c4y * t39 + p.c4z * t40;
-    let t191 = t45 + p.c4x * t42 + p.c4y * t43 + p.c4z * t44;
-    let t192 = p.i4xx * t34 + p.i4xy * t35 + p.i4xz * t36;
-    let t193 = p.i4xy * t34 + p.i4yy * t35 + p.i4yz * t36;
-    let t194 = p.i4xz * t34 + p.i4yz * t35 + p.i4zz * t36;
-    let t195 = p.i4xx * t38 + p.i4xy * t39 + p.i4xz * t40;
-    let t196 = p.i4xy * t38 + p.i4yy * t39 + p.i4yz * t40;
-    let t197 = p.i4xz * t38 + p.i4yz * t39 + p.i4zz * t40;
-    let t198 = t34 * t192 + t35 * t193 + t36 * t194;
-    let t199 = t38 * t192 + t39 * t193 + t40 * t194;
-    let t200 = t42 * t192 + t43 * t193 + t44 * t194;
-    let t201 = t38 * t195 + t39 * t196 + t40 * t197;
-    let t202 = t42 * t195 + t43 * t196 + t44 * t197;
-    let t203 = t42 * (p.i4xx * t42 + p.i4xy * t43 + p.i4xz * t44)
-        + t43 * (p.i4xy * t42 + p.i4yy * t43 + p.i4yz * t44)
-        + t44 * (p.i4xz * t42 + p.i4yz * t43 + p.i4zz * t44);
+    let t173 = p.m3 * fma(t141, t166, fma(t140, t165, t139 * t164));
+    let t174 = fma(-t40, t45, t41 * t44);
+    let t175 = fma(-t37, t44, t36 * t45);
+    let t176 = fma(-t36, t41, t37 * t40);
+    let t177 = fma(dq4, t36, t127);
+    let t178 = fma(dq4, t40, t128);
+    let t179 = fma(dq4, t44, t129);
+    let t180 = fma(dq4, t174, t130);
+    let t181 = fma(dq4, t175, t131);
+    let t182 = fma(dq4, t176, t132);
+    let t183 = fma(-t40, t179, t44 * t178);
+    let t184 = fma(-t44, t177, t36 * t179);
+    let t185 = fma(-t36, t178, t40 * t177);
+    let t186 = fma(-t40, t182, fma(t44, t181, fma(-t175, t179, t176 * t178)));
+    let t187 = fma(-t44, t180, fma(t36, t182, fma(-t176, t177, t174 * t179)));
+    let t188 = fma(-t36, t181, fma(t40, t180, fma(-t174, t178, t175 * t177)));
+    let t189 = fma(p.c4z, t36, fma(p.c4y, t35, fma(p.c4x, t34, t37)));
+    let t190 = fma(p.c4z, t40, fma(p.c4y, t39, fma(p.c4x, t38, t41)));
+    let t191 = fma(p.c4z, t44, fma(p.c4y, t43, fma(p.c4x, t42, t45)));
+    let t192 = fma(p.i4xz, t36, fma(p.i4xy, t35, p.i4xx * t34));
+    let t193 = fma(p.i4yz, t36, fma(p.i4yy, t35, p.i4xy * t34));
+    let t194 = fma(p.i4zz, t36, fma(p.i4yz, t35, p.i4xz * t34));
+    let t195 = fma(p.i4xz, t40, fma(p.i4xy, t39, p.i4xx * t38));
+    let t196 = fma(p.i4yz, t40, fma(p.i4yy, t39, p.i4xy * t38));
+    let t197 = fma(p.i4zz, t40, fma(p.i4yz, t39, p.i4xz * t38));
+    let t198 = fma(t36, t194, fma(t35, t193, t34 * t192));
+    let t199 = fma(t40, t194, fma(t39, t193, t38 * t192));
+    let t200 = fma(t44, t194, fma(t43, t193, t42 * t192));
+    let t201 = fma(t40, t197, fma(t39, t196, t38 * t195));
+    let t202 = fma(t44, t197, fma(t43, t196, t42 * t195));
+    let t203 = fma(
+        t44,
+        fma(p.i4zz, t44, fma(p.i4yz, t43, p.i4xz * t42)),
+        fma(
+            t43,
+            fma(p.i4yz, t44, fma(p.i4yy, t43, p.i4xy * t42)),
+            t42 * fma(p.i4xz, t44, fma(p.i4xy, t43, p.i4xx * t42)),
+        ),
+    );
     let t204 = p.m4 * t189;
     let t205 = p.m4 * t190;
     let t206 = p.m4 * t191;
-    let t207 = p.m4 * (t189 * t189 + t190 * t190 + t191 * t191);
-    let t208 = t198 - t189 * t204 + t207;
-    let t209 = t199 - t190 * t204;
-    let t210 = t200 - t191 * t204;
-    let t211 = t201 + t207 - t190 * t205;
-    let t212 = t202 - t191 * t205;
-    let t213 = t203 + t207 - t191 * t206;
-    let t214 = t180 + t178 * t191 - t179 * t190;
-    let t215 = t181 + t179 * t189 - t177 * t191;
-    let t216 = t182 + t177 * t190 - t178 * t189;
+    let t207 = p.m4 * fma(t191, t191, fma(t190, t190, t189 * t189));
+    let t208 = fma(-t189, t204, t198) + t207;
+    let t209 = fma(-t190, t204, t199);
+    let t210 = fma(-t191, t204, t200);
+    let t211 = fma(-t190, t205, t201 + t207);
+    let t212 = fma(-t191, t205, t202);
+    let t213 = fma(-t191, t206, t203 + t207);
+    let t214 = fma(-t179, t190, fma(t178, t191, t180));
+    let t215 = fma(-t177, t191, fma(t179, t189, t181));
+    let t216 = fma(-t178, t189, fma(t177, t190, t182));
     let t217 = t178 * t200;
     let t218 = t179 * t199;
     let t219 = t177 * t202;
     let t220 = p.m4 * t214;
     let t221 = p.m4 * t215;
     let t222 = p.m4 * t216;
-    let t223 = p.m4 * (t189 * t214 + t190 * t215 + t191 * t216);
-    let t224 = t43 * t51 - t39 * t54;
-    let t225 = t35 * t54 - t43 * t48;
-    let t226 = t39 * t48 - t35 * t51;
-    let t227 = t177 + dq5 * t35;
-    let t228 = t178 + dq5 * t39;
-    let t229 = t179 + dq5 * t43;
-    let t230 = t180 + dq5 * t224;
-    let t231 = t181 + dq5 * t225;
-    let t232 = t182 + dq5 * t226;
-    let t233 = t43 * t228 - t39 * t229;
-    let t234 = t35 * t229 - t43 * t227;
-    let t235 = t39 * t227 - t35 * t228;
-    let t236 = t226 * t228 - t225 * t229 + t43 * t231 - t39 * t232;
-    let t237 = t224 * t229 - t226 * t227 + t35 * t232 - t43 * t230;
-    let t238 = t225 * t227 - t224 * t228 + t39 * t230 - t35 * t231;
-    let t239 = t48 + p.c5x * t46 + p.c5y * t47 + p.c5z * t35;
-    let t240 = t51 + p.c5x * t49 + p.c5y * t50 + p.c5z * t39;
-    let t241 = t54 + p.c5x * t52 + p.c5y * t53 + p.c5z * t43;
-    let t242 = p.i5xx * t46 + p.i5xy * t47 + p.i5xz * t35;
-    let t243 = p.i5xy * t46 + p.i5yy * t47 + p.i5yz * t35;
-    let t244 = p.i5xz * t46 + p.i5yz * t47 + p.i5zz * t35;
-    let t245 = p.i5xx * t49 + p.i5xy * t50 + p.i5xz * t39;
-    let t246 = p.i5xy * t49 + p.i5yy * t50 + p.i5yz * t39;
-    let t247 = p.i5xz * t49 + p.i5yz * t50 + p.i5zz * t39;
-    let t248 = t46 * t242 + t47 * t243 + t35 * t244;
-    let t249 = t49 * t242 + t50 * t243 + t39 * t244;
-    let t250 = t52 * t242 + t53 * t243 + t43 * t244;
-    let t251 = t49 * t245 + t50 * t246 + t39 * t247;
-    let t252 = t52 * t245 + t53 * t246 + t43 * t247;
-    let t253 = t52 * (p.i5xx * t52 + p.i5xy * t53 + p.i5xz * t43)
-        + t53 * (p.i5xy * t52 + p.i5yy * t53 + p.i5yz * t43)
-        + t43 * (p.i5xz * t52 + p.i5yz * t53 + p.i5zz * t43);
+    let t223 = p.m4 * fma(t191, t216, fma(t190, t215, t189 * t214));
+    let t224 = fma(-t39, t54, t43 * t51);
+    let t225 = fma(-t43, t48, t35 * t54);
+    let t226 = fma(-t35, t51, t39 * t48);
+    let t227 = fma(dq5, t35, t177);
+    let t228 = fma(dq5, t39, t178);
+    let t229 = fma(dq5, t43, t179);
+    let t230 = fma(dq5, t224, t180);
+    let t231 = fma(dq5, t225, t181);
+    let t232 = fma(dq5, t226, t182);
+    let t233 = fma(-t39, t229, t43 * t228);
+    let t234 = fma(-t43, t227, t35 * t229);
+    let t235 = fma(-t35, t228, t39 * t227);
+    let t236 = fma(-t39, t232, fma(t43, t231, fma(-t225, t229, t226 * t228)));
+    let t237 = fma(-t43, t230, fma(t35, t232, fma(-t226, t227, t224 * t229)));
+    let t238 = fma(-t35, t231, fma(t39, t230, fma(-t224, t228, t225 * t227)));
+    let t239 = fma(p.c5z, t35, fma(p.c5y, t47, fma(p.c5x, t46, t48)));
+    let t240 = fma(p.c5z, t39, fma(p.c5y, t50, fma(p.c5x, t49, t51)));
+    let t241 = fma(p.c5z, t43, fma(p.c5y, t53, fma(p.c5x, t52, t54)));
+    let t242 = fma(p.i5xz, t35, fma(p.i5xy, t47, p.i5xx * t46));
+    let t243 = fma(p.i5yz, t35, fma(p.i5yy, t47, p.i5xy * t46));
+    let t244 = fma(p.i5zz, t35, fma(p.i5yz, t47, p.i5xz * t46));
+    let t245 = fma(p.i5xz, t39, fma(p.i5xy, t50, p.i5xx * t49));
+    let t246 = fma(p.i5yz, t39, fma(p.i5yy, t50, p.i5xy * t49));
+    let t247 = fma(p.i5zz, t39, fma(p.i5yz, t50, p.i5xz * t49));
+    let t248 = fma(t35, t244, fma(t47, t243, t46 * t242));
+    let t249 = fma(t39, t244, fma(t50, t243, t49 * t242));
+    let t250 = fma(t43, t244, fma(t53, t243, t52 * t242));
+    let t251 = fma(t39, t247, fma(t50, t246, t49 * t245));
+    let t252 = fma(t43, t247, fma(t53, t246, t52 * t245));
+    let t253 = fma(
+        t43,
+        fma(p.i5zz, t43, fma(p.i5yz, t53, p.i5xz * t52)),
+        fma(
+            t53,
+            fma(p.i5yz, t43, fma(p.i5yy, t53, p.i5xy * t52)),
+            t52 * fma(p.i5xz, t43, fma(p.i5xy, t53, p.i5xx * t52)),
+        ),
+    );
     let t254 = p.m5 * t239;
     let t255 = p.m5 * t240;
     let t256 = p.m5 * t241;
-    let t257 = p.m5 * (t239 * t239 + t240 * t240 + t241 * t241);
-    let t258 = t248 - t239 * t254 + t257;
-    let t259 = t249 - t240 * t254;
-    let t260 = t250 - t241 * t254;
-    let t261 = t251 + t257 - t240 * t255;
-    let t262 = t252 - t241 * t255;
-    let t263 = t253 + t257 - t241 * t256;
-    let t264 = t230 + t228 * t241 - t229 * t240;
-    let t265 = t231 + t229 * t239 - t227 * t241;
-    let t266 = t232 + t227 * t240 - t228 * t239;
+    let t257 = p.m5 * fma(t241, t241, fma(t240, t240, t239 * t239));
+    let t258 = fma(-t239, t254, t248) + t257;
+    let t259 = fma(-t240, t254, t249);
+    let t260 = fma(-t241, t254, t250);
+    let t261 = fma(-t240, t255, t251 + t257);
+    let t262 = fma(-t241, t255, t252);
+    let t263 = fma(-t241, t256, t253 + t257);
+    let t264 = fma(-t229, t240, fma(t228, t241, t230));
+    let t265 = fma(-t227, t241, fma(t229, t239, t231));
+    let t266 = fma(-t228, t239, fma(t227, t240, t232));
     let t267 = t228 * t250;
     let t268 = t229 * t249;
     let t269 = t227 * t252;
     let t270 = p.m5 * t264;
     let t271 = p.m5 * t265;
     let t272 = p.m5 * t266;
-    let t273 = p.m5 * (t239 * t264 + t240 * t265 + t241 * t266);
-    let t274 = t51 * t63 - t54 * t60;
-    let t275 = t54 * t57 - t48 * t63;
-    let t276 = t48 * t60 - t51 * t57;
-    let t277 = t227 + dq6 * t57;
-    let t278 = t228 + dq6 * t60;
-    let t279 = t229 + dq6 * t63;
-    let t280 = t230 + dq6 * t274;
-    let t281 = t231 + dq6 * t275;
-    let t282 = t232 + dq6 * t276;
-    let t283 = t63 * t278 - t60 * t279;
-    let t284 = t57 * t279 - t63 * t277;
-    let t285 = t60 * t277 - t57 * t278;
-    let t286 = t276 * t278 - t275 * t279 + t63 * t281 - t60 * t282;
-    let t287 = t274 * t279 - t276 * t277 + t57 * t282 - t63 * t280;
-    let t288 = t275 * t277 - t274 * t278 + t60 * t280 - t57 * t281;
-    let t289 = t48 + p.c6x * t55 + p.c6y * t56 + p.c6z * t57;
-    let t290 = t51 + p.c6x * t58 + p.c6y * t59 + p.c6z * t60;
-    let t291 = t54 + p.c6x * t61 + p.c6y * t62 + p.c6z * t63;
-    let t292 = p.i6xx * t55 + p.i6xy * t56 + p.i6xz * t57;
-    let t293 = p.i6xy * t55 + p.i6yy * t56 + p.i6yz * t57;
-    let t294 = p.i6xz * t55 + p.i6yz * t56 + p.i6zz * t57;
-    let t295 = p.i6xx * t58 + p.i6xy * t59 + p.i6xz * t60;
-    let t296 = p.i6xy * t58 + p.i6yy * t59 + p.i6yz * t60;
-    let t297 = p.i6xz * t58 + p.i6yz * t59 + p.i6zz * t60;
-    let t298 = t55 * t292 + t56 * t293 + t57 * t294;
-    let t299 = t58 * t292 + t59 * t293 + t60 * t294;
-    let t300 = t61 * t292 + t62 * t293 + t63 * t294;
-    let t301 = t58 * t295 + t59 * t296 + t60 * t297;
-    let t302 = t61 * t295 + t62 * t296 + t63 * t297;
-    let t303 = t61 * (p.i6xx * t61 + p.i6xy * t62 + p.i6xz * t63)
-        + t62 * (p.i6xy * t61 + p.i6yy * t62 + p.i6yz * t63)
-        + t63 * (p.i6xz * t61 + p.i6yz * t62 + p.i6zz * t63);
+    let t273 = p.m5 * fma(t241, t266, fma(t240, t265, t239 * t264));
+    let t274 = fma(-t54, t60, t51 * t63);
+    let t275 = fma(-t48, t63, t54 * t57);
+    let t276 = fma(-t51, t57, t48 * t60);
+    let t277 = fma(dq6, t57, t227);
+    let t278 = fma(dq6, t60, t228);
+    let t279 = fma(dq6, t63, t229);
+    let t280 = fma(dq6, t274, t230);
+    let t281 = fma(dq6, t275, t231);
+    let t282 = fma(dq6, t276, t232);
+    let t283 = fma(-t60, t279, t63 * t278);
+    let t284 = fma(-t63, t277, t57 * t279);
+    let t285 = fma(-t57, t278, t60 * t277);
+    let t286 = fma(-t60, t282, fma(t63, t281, fma(-t275, t279, t276 * t278)));
+    let t287 = fma(-t63, t280, fma(t57, t282, fma(-t276, t277, t274 * t279)));
+    let t288 = fma(-t57, t281, fma(t60, t280, fma(-t274, t278, t275 * t277)));
+    let t289 = fma(p.c6z, t57, fma(p.c6y, t56, fma(p.c6x, t55, t48)));
+    let t290 = fma(p.c6z, t60, fma(p.c6y, t59, fma(p.c6x, t58, t51)));
+    let t291 = fma(p.c6z, t63, fma(p.c6y, t62, fma(p.c6x, t61, t54)));
+    let t292 = fma(p.i6xz, t57, fma(p.i6xy, t56, p.i6xx * t55));
+    let t293 = fma(p.i6yz, t57, fma(p.i6yy, t56, p.i6xy * t55));
+    let t294 = fma(p.i6zz, t57, fma(p.i6yz, t56, p.i6xz * t55));
+    let t295 = fma(p.i6xz, t60, fma(p.i6xy, t59, p.i6xx * t58));
+    let t296 = fma(p.i6yz, t60, fma(p.i6yy, t59, p.i6xy * t58));
+    let t297 = fma(p.i6zz, t60, fma(p.i6yz, t59, p.i6xz * t58));
+    let t298 = fma(t57, t294, fma(t56, t293, t55 * t292));
+    let t299 = fma(t60, t294, fma(t59, t293, t58 * t292));
+    let t300 = fma(t63, t294, fma(t62, t293, t61 * t292));
+    let t301 = fma(t60, t297, fma(t59, t296, t58 * t295));
+    let t302 = fma(t63, t297, fma(t62, t296, t61 * t295));
+    let t303 = fma(
+        t63,
+        fma(p.i6zz, t63, fma(p.i6yz, t62, p.i6xz * t61)),
+        fma(
+            t62,
+            fma(p.i6yz, t63, fma(p.i6yy, t62, p.i6xy * t61)),
+            t61 * fma(p.i6xz, t63, fma(p.i6xy, t62, p.i6xx * t61)),
+        ),
+    );
     let t304 = p.m6 * t289;
     let t305 = p.m6 * t290;
     let t306 = p.m6 * t291;
-    let t307 = p.m6 * (t289 * t289 + t290 * t290 + t291 * t291);
-    let t308 = t298 - t289 * t304 + t307;
-    let t309 = t299 - t290 * t304;
-    let t310 = t300 - t291 * t304;
-    let t311 = t301 + t307 - t290 * t305;
-    let t312 = t302 - t291 * t305;
-    let t313 = t303 + t307 - t291 * t306;
-    let t314 = t280 + t278 * t291 - t279 * t290;
-    let t315 = t281 + t279 * t289 - t277 * t291;
-    let t316 = t282 + t277 * t290 - t278 * t289;
+    let t307 = p.m6 * fma(t291, t291, fma(t290, t290, t289 * t289));
+    let t308 = fma(-t289, t304, t298) + t307;
+    let t309 = fma(-t290, t304, t299);
+    let t310 = fma(-t291, t304, t300);
+    let t311 = fma(-t290, t305, t301 + t307);
+    let t312 = fma(-t291, t305, t302);
+    let t313 = fma(-t291, t306, t303 + t307);
+    let t314 = fma(-t279, t290, fma(t278, t291, t280));
+    let t315 = fma(-t277, t291, fma(t279, t289, t281));
+    let t316 = fma(-t278, t289, fma(t277, t290, t282));
     let t317 = t278 * t300;
     let t318 = t279 * t299;
     let t319 = t277 * t302;
     let t320 = p.m6 * t314;
     let t321 = p.m6 * t315;
     let t322 = p.m6 * t316;
-    let t323 = p.m6 * (t289 * t314 + t290 * t315 + t291 * t316);
-    let t324 = t71 * t74 - t70 * t75;
-    let t325 = t66 * t75 - t67 * t74;
-    let t326 = t67 * t70 - t66 * t71;
-    let t327 = t277 + dq7 * t66;
-    let t328 = t278 + dq7 * t70;
-    let t329 = t279 + dq7 * t74;
-    let t330 = t280 + dq7 * t324;
-    let t331 = t281 + dq7 * t325;
-    let t332 = t282 + dq7 * t326;
-    let t333 = t74 * t328 - t70 * t329;
-    let t334 = t66 * t329 - t74 * t327;
-    let t335 = t70 * t327 - t66 * t328;
-    let t336 = t326 * t328 - t325 * t329 + t74 * t331 - t70 * t332;
-    let t337 = t324 * t329 - t326 * t327 + t66 * t332 - t74 * t330;
-    let t338 = t325 * t327 - t324 * t328 + t70 * t330 - t66 * t331;
-    let t339 = t67 + p.c7x * t64 + p.c7y * t65 + p.c7z * t66;
-    let t340 = t71 + p.c7x * t68 + p.c7y * t69 + p.c7z * t70;
-    let t341 = t75 + p.c7x * t72 + p.c7y * t73 + p.c7z * t74;
-    let t342 = p.i7xx * t64 + p.i7xy * t65 + p.i7xz * t66;
-    let t343 = p.i7xy * t64 + p.i7yy * t65 + p.i7yz * t66;
-    let t344 = p.i7xz * t64 + p.i7yz * t65 + p.i7zz * t66;
-    let t345 = p.i7xx * t68 + p.i7xy * t69 + p.i7xz * t70;
-    let t346 = p.i7xy * t68 + p.i7yy * t69 + p.i7yz * t70;
-    let t347 = p.i7xz * t68 + p.i7yz * t69 + p.i7zz * t70;
-    let t348 = t64 * t342 + t65 * t343 + t66 * t344;
-    let t349 = t68 * t342 + t69 * t343 + t70 * t344;
-    let t350 = t72 * t342 + t73 * t343 + t74 * t344;
-    let t351 = t68 * t345 + t69 * t346 + t70 * t347;
-    let t352 = t72 * t345 + t73 * t346 + t74 * t347;
-    let t353 = t72 * (p.i7xx * t72 + p.i7xy * t73 + p.i7xz * t74)
-        + t73 * (p.i7xy * t72 + p.i7yy * t73 + p.i7yz * t74)
-        + t74 * (p.i7xz * t72 + p.i7yz * t73 + p.i7zz * t74);
+    let t323 = p.m6 * fma(t291, t316, fma(t290, t315, t289 * t314));
+    let t324 = fma(-t70, t75, t71 * t74);
+    let t325 = fma(-t67, t74, t66 * t75);
+    let t326 = fma(-t66, t71, t67 * t70);
+    let t327 = fma(dq7, t66, t277);
+    let t328 = fma(dq7, t70, t278);
+    let t329 = fma(dq7, t74, t279);
+    let t330 = fma(dq7, t324, t280);
+    let t331 = fma(dq7, t325, t281);
+    let t332 = fma(dq7, t326, t282);
+    let t333 = fma(-t70, t329, t74 * t328);
+    let t334 = fma(-t74, t327, t66 * t329);
+    let t335 = fma(-t66, t328, t70 * t327);
+    let t336 = fma(-t70, t332, fma(t74, t331, fma(-t325, t329, t326 * t328)));
+    let t337 = fma(-t74, t330, fma(t66, t332, fma(-t326, t327, t324 * t329)));
+    let t338 = fma(-t66, t331, fma(t70, t330, fma(-t324, t328, t325 * t327)));
+    let t339 = fma(p.c7z, t66, fma(p.c7y, t65, fma(p.c7x, t64, t67)));
+    let t340 = fma(p.c7z, t70, fma(p.c7y, t69, fma(p.c7x, t68, t71)));
+    let t341 = fma(p.c7z, t74, fma(p.c7y, t73, fma(p.c7x, t72, t75)));
+    let t342 = fma(p.i7xz, t66, fma(p.i7xy, t65, p.i7xx * t64));
+    let t343 = fma(p.i7yz, t66, fma(p.i7yy, t65, p.i7xy * t64));
+    let t344 = fma(p.i7zz, t66, fma(p.i7yz, t65, p.i7xz * t64));
+    let t345 = fma(p.i7xz, t70, fma(p.i7xy, t69, p.i7xx * t68));
+    let t346 = fma(p.i7yz, t70, fma(p.i7yy, t69, p.i7xy * t68));
+    let t347 = fma(p.i7zz, t70, fma(p.i7yz, t69, p.i7xz * t68));
+    let t348 = fma(t66, t344, fma(t65, t343, t64 * t342));
+    let t349 = fma(t70, t344, fma(t69, t343, t68 * t342));
+    let t350 = fma(t74, t344, fma(t73, t343, t72 * t342));
+    let t351 = fma(t70, t347, fma(t69, t346, t68 * t345));
+    let t352 = fma(t74, t347, fma(t73, t346, t72 * t345));
+    let t353 = fma(
+        t74,
+        fma(p.i7zz, t74, fma(p.i7yz, t73, p.i7xz * t72)),
+        fma(
+            t73,
+            fma(p.i7yz, t74, fma(p.i7yy, t73, p.i7xy * t72)),
+            t72 * fma(p.i7xz, t74, fma(p.i7xy, t73, p.i7xx * t72)),
+        ),
+    );
     let t354 = p.m7 * t339;
     let t355 = p.m7 * t340;
     let t356 = p.m7 * t341;
-    let t357 = p.m7 * (t339 * t339 + t340 * t340 + t341 * t341);
-    let t358 = t348 - t339 * t354 + t357;
-    let t359 = t349 - t340 * t354;
-    let t360 = t350 - t341 * t354;
-    let t361 = t351 + t357 - t340 * t355;
-    let t362 = t352 - t341 * t355;
-    let t363 = t353 + t357 - t341 * t356;
-    let t364 = t330 + t328 * t341 - t329 * t340;
-    let t365 = t331 + t329 * t339 - t327 * t341;
-    let t366 = t332 + t327 * t340 - t328 * t339;
+    let t357 = p.m7 * fma(t341, t341, fma(t340, t340, t339 * t339));
+    let t358 = fma(-t339, t354, t348) + t357;
+    let t359 = fma(-t340, t354, t349);
+    let t360 = fma(-t341, t354, t350);
+    let t361 = fma(-t340, t355, t351 + t357);
+    let t362 = fma(-t341, t355, t352);
+    let t363 = fma(-t341, t356, t353 + t357);
+    let t364 = fma(-t329, t340, fma(t328, t341, t330));
+    let t365 = fma(-t327, t341, fma(t329, t339, t331));
+    let t366 = fma(-t328, t339, fma(t327, t340, t332));
     let t367 = t328 * t350;
     let t368 = t329 * t349;
     let t369 = t327 * t352;
     let t370 = p.m7 * t364;
     let t371 = p.m7 * t365;
     let t372 = p.m7 * t366;
-    let t373 = p.m7 * (t339 * t364 + t340 * t365 + t341 * t366);
-    let t374 = 2.0 * t367 - 2.0 * t368 + 2.0 * t373 - 2.0 * t339 * t370;
-    let t375 = t329 * t348 - t327 * t350 + t328 * t352 - t329 * t351 - t340 * t370
-        - t339 * t371;
-    let t376 = t327 * t349 - t328 * t348 + t328 * t353 - t329 * t352 - t341 * t370
-        - t339 * t372;
-    let t377 = 2.0 * t368 - 2.0 * t369 + 2.0 * t373 - 2.0 * t340 * t371;
-    let t378 = t327 * t351 - t328 * t349 + t329 * t350 - t327 * t353 - t341 * t371
-        - t340 * t372;
-    let t379 = 2.0 * t369 - 2.0 * t367 + 2.0 * t373 - 2.0 * t341 * t372;
-    let t380 = t327 * t358 + t328 * t359 + t329 * t360 + t332 * t355 - t331 * t356;
-    let t381 = t327 * t359 + t328 * t361 + t329 * t362 + t330 * t356 - t332 * t354;
-    let t382 = t327 * t360 + t328 * t362 + t329 * t363 + t331 * t354 - t330 * t355;
-    let t383 = p.m7 * t330 - t329 * t355 + t328 * t356;
-    let t384 = p.m7 * t331 - t327 * t356 + t329 * t354;
-    let t385 = p.m7 * t332 - t328 * t354 + t327 * t355;
-    let t386 = t66 * t358 + t70 * t359 + t74 * t360 + t326 * t355 - t325 * t356;
-    let t387 = t66 * t359 + t70 * t361 + t74 * t362 + t324 * t356 - t326 * t354;
-    let t388 = t66 * t360 + t70 * t362 + t74 * t363 + t325 * t354 - t324 * t355;
-    let t389 = p.m7 * t324 - t74 * t355 + t70 * t356;
-    let t390 = p.m7 * t325 - t66 * t356 + t74 * t354;
-    let t391 = p.m7 * t326 - t70 * t354 + t66 * t355;
+    let t373 = p.m7 * fma(t341, t366, fma(t340, t365, t339 * t364));
+    let t374 = fma(-2.0 * t339, t370, fma(2.0, t373, fma(-2.0, t368, 2.0 * t367)));
+    let t0_f = fma(-t329, t351, fma(t328, t352, fma(-t327, t350, t329 * t348)));
+    let t375 = fma(-t339, t371, fma(-t340, t370, t0_f));
+    let t1_f = fma(-t329, t352, fma(t328, t353, fma(-t328, t348, t327 * t349)));
+    let t376 = fma(-t339, t372, fma(-t341, t370, t1_f));
+    let t377 = fma(-2.0 * t340, t371, fma(2.0, t373, fma(-2.0, t369, 2.0 * t368)));
+    let t2_f = fma(-t327, t353, fma(t329, t350, fma(-t328, t349, t327 * t351)));
+    let t378 = fma(-t340, t372, fma(-t341, t371, t2_f));
+    let t379 = fma(-2.0 * t341, t372, fma(2.0, t373, fma(-2.0, t367, 2.0 * t369)));
+    let t3_f = fma(t332, t355, fma(t329, t360, fma(t328, t359, t327 * t358)));
+    let t380 = fma(-t331, t356, t3_f);
+    let t4_f = fma(t330, t356, fma(t329, t362, fma(t328, t361, t327 * t359)));
+    let t381 = fma(-t332, t354, t4_f);
+    let t5_f = fma(t331, t354, fma(t329, t363, fma(t328, t362, t327 * t360)));
+    let t382 = fma(-t330, t355, t5_f);
+    let t383 = fma(t328, t356, fma(-t329, t355, p.m7 * t330));
+    let t384 = fma(t329, t354, fma(-t327, t356, p.m7 * t331));
+    let t385 = fma(t327, t355, fma(-t328, t354, p.m7 * t332));
+    let t6_f = fma(t326, t355, fma(t74, t360, fma(t70, t359, t66 * t358)));
+    let t386 = fma(-t325, t356, t6_f);
+    let t7_f = fma(t324, t356, fma(t74, t362, fma(t70, t361, t66 * t359)));
+    let t387 = fma(-t326, t354, t7_f);
+    let t8_f = fma(t325, t354, fma(t74, t363, fma(t70, t362, t66 * t360)));
+    let t388 = fma(-t324, t355, t8_f);
+    let t389 = fma(t70, t356, fma(-t74, t355, p.m7 * t324));
+    let t390 = fma(t74, t354, fma(-t66, t356, p.m7 * t325));
+    let t391 = fma(t66, t355, fma(-t70, t354, p.m7 * t326));
     let t392 = t66 * t374;
     let t393 = t70 * t375;
     let t394 = t74 * t376;
@@ -1138,30 +1278,39 @@ pub fn coriolis_matrix(
     let t428 = t66 * t385;
     let t429 = t66 * t384;
     let t430 = t70 * t383;
-    let t431 = t333 * t358 + t334 * t359 + t335 * t360 + t338 * t355 - t337 * t356
-        + 0.5 * t392 + 0.5 * t393 + 0.5 * t394 + 0.5 * t401 - 0.5 * t402 + 0.5 * t413
-        - 0.5 * t414 + 0.5 * t419 - 0.5 * t420;
-    let t432 = t333 * t359 + t334 * t361 + t335 * t362 + t336 * t356 - t338 * t354
-        + 0.5 * t395 + 0.5 * t396 + 0.5 * t397 + 0.5 * t403 - 0.5 * t404 + 0.5 * t415
-        - 0.5 * t416 + 0.5 * t421 - 0.5 * t422;
-    let t433 = t333 * t360 + t334 * t362 + t335 * t363 + t337 * t354 - t336 * t355
-        + 0.5 * t398 + 0.5 * t399 + 0.5 * t400 + 0.5 * t405 - 0.5 * t406 + 0.5 * t417
-        - 0.5 * t418 + 0.5 * t423 - 0.5 * t424;
-    let t434 = p.m7 * t336 - t335 * t355 + t334 * t356 - 0.5 * t407 + 0.5 * t408
-        + 0.5 * t425 - 0.5 * t426;
-    let t435 = p.m7 * t337 - t333 * t356 + t335 * t354 - 0.5 * t409 + 0.5 * t410
-        + 0.5 * t427 - 0.5 * t428;
-    let t436 = p.m7 * t338 - t334 * t354 + t333 * t355 - 0.5 * t411 + 0.5 * t412
-        + 0.5 * t429 - 0.5 * t430;
-    let t437 = 0.5 * t392 + 0.5 * t393 + 0.5 * t394 + 0.5 * t401 - 0.5 * t402
-        - 0.5 * t413 + 0.5 * t414 - 0.5 * t419 + 0.5 * t420;
-    let t438 = 0.5 * t395 + 0.5 * t396 + 0.5 * t397 + 0.5 * t403 - 0.5 * t404
-        - 0.5 * t415 + 0.5 * t416 - 0.5 * t421 + 0.5 * t422;
-    let t439 = 0.5 * t398 + 0.5 * t399 + 0.5 * t400 + 0.5 * t405 - 0.5 * t406
-        - 0.5 * t417 + 0.5 * t418 - 0.5 * t423 + 0.5 * t424;
-    let t440 = 0.5 * t408 - 0.5 * t407 - 0.5 * t425 + 0.5 * t426;
-    let t441 = 0.5 * t410 - 0.5 * t409 - 0.5 * t427 + 0.5 * t428;
-    let t442 = 0.5 * t412 - 0.5 * t411 - 0.5 * t429 + 0.5 * t430;
+    let t9_f = fma(t338, t355, fma(t335, t360, fma(t334, t359, t333 * t358)));
+    let t10_f = fma(0.5, t393, fma(0.5, t392, fma(-t337, t356, t9_f)));
+    let t11_f = fma(-0.5, t402, fma(0.5, t401, fma(0.5, t394, t10_f)));
+    let t12_f = fma(0.5, t419, fma(-0.5, t414, fma(0.5, t413, t11_f)));
+    let t431 = fma(-0.5, t420, t12_f);
+    let t13_f = fma(t336, t356, fma(t335, t362, fma(t334, t361, t333 * t359)));
+    let t14_f = fma(0.5, t396, fma(0.5, t395, fma(-t338, t354, t13_f)));
+    let t15_f = fma(-0.5, t404, fma(0.5, t403, fma(0.5, t397, t14_f)));
+    let t16_f = fma(0.5, t421, fma(-0.5, t416, fma(0.5, t415, t15_f)));
+    let t432 = fma(-0.5, t422, t16_f);
+    let t17_f = fma(t337, t354, fma(t335, t363, fma(t334, t362, t333 * t360)));
+    let t18_f = fma(0.5, t399, fma(0.5, t398, fma(-t336, t355, t17_f)));
+    let t19_f = fma(-0.5, t406, fma(0.5, t405, fma(0.5, t400, t18_f)));
+    let t20_f = fma(0.5, t423, fma(-0.5, t418, fma(0.5, t417, t19_f)));
+    let t433 = fma(-0.5, t424, t20_f);
+    let t21_f = fma(-0.5, t407, fma(t334, t356, fma(-t335, t355, p.m7 * t336)));
+    let t434 = fma(-0.5, t426, fma(0.5, t425, fma(0.5, t408, t21_f)));
+    let t22_f = fma(-0.5, t409, fma(t335, t354, fma(-t333, t356, p.m7 * t337)));
+    let t435 = fma(-0.5, t428, fma(0.5, t427, fma(0.5, t410, t22_f)));
+    let t23_f = fma(-0.5, t411, fma(t333, t355, fma(-t334, t354, p.m7 * t338)));
+    let t436 = fma(-0.5, t430, fma(0.5, t429, fma(0.5, t412, t23_f)));
+    let t24_f = fma(0.5, t401, fma(0.5, t394, fma(0.5, t393, 0.5 * t392)));
+    let t25_f = fma(0.5, t414, fma(-0.5, t413, fma(-0.5, t402, t24_f)));
+    let t437 = fma(0.5, t420, fma(-0.5, t419, t25_f));
+    let t26_f = fma(0.5, t403, fma(0.5, t397, fma(0.5, t396, 0.5 * t395)));
+    let t27_f = fma(0.5, t416, fma(-0.5, t415, fma(-0.5, t404, t26_f)));
+    let t438 = fma(0.5, t422, fma(-0.5, t421, t27_f));
+    let t28_f = fma(0.5, t405, fma(0.5, t400, fma(0.5, t399, 0.5 * t398)));
+    let t29_f = fma(0.5, t418, fma(-0.5, t417, fma(-0.5, t406, t28_f)));
+    let t439 = fma(0.5, t424, fma(-0.5, t423, t29_f));
+    let t440 = fma(0.5, t426, fma(-0.5, t425, fma(-0.5, t407, 0.5 * t408)));
+    let t441 = fma(0.5, t428, fma(-0.5, t427, fma(-0.5, t409, 0.5 * t410)));
+    let t442 = fma(0.5, t430, fma(-0.5, t429, fma(-0.5, t411, 0.5 * t412)));
     let t443 = p.m6 + p.m7;
     let t444 = t304 + t354;
     let t445 = t305 + t355;
@@ -1175,30 +1324,36 @@ pub fn coriolis_matrix(
     let t453 = t320 + t370;
     let t454 = t321 + t371;
     let t455 = t322 + t372;
-    let t456 = (2.0 * t317 - 2.0 * t318 + 2.0 * t323 - 2.0 * t289 * t320) + t374;
-    let t457 = (t279 * t298 - t277 * t300 + t278 * t302 - t279 * t301 - t290 * t320
-        - t289 * t321) + t375;
-    let t458 = (t277 * t299 - t278 * t298 + t278 * t303 - t279 * t302 - t291 * t320
-        - t289 * t322) + t376;
-    let t459 = (2.0 * t318 - 2.0 * t319 + 2.0 * t323 - 2.0 * t290 * t321) + t377;
-    let t460 = (t277 * t301 - t278 * t299 + t279 * t300 - t277 * t303 - t291 * t321
-        - t290 * t322) + t378;
-    let t461 = (2.0 * t319 - 2.0 * t317 + 2.0 * t323 - 2.0 * t291 * t322) + t379;
-    let t462 = (t277 * t308 + t278 * t309 + t279 * t310 + t282 * t305 - t281 * t306)
-        + t380;
-    let t463 = (t277 * t309 + t278 * t311 + t279 * t312 + t280 * t306 - t282 * t304)
-        + t381;
-    let t464 = (t277 * t310 + t278 * t312 + t279 * t313 + t281 * t304 - t280 * t305)
-        + t382;
-    let t465 = (p.m6 * t280 - t279 * t305 + t278 * t306) + t383;
-    let t466 = (p.m6 * t281 - t277 * t306 + t279 * t304) + t384;
-    let t467 = (p.m6 * t282 - t278 * t304 + t277 * t305) + t385;
-    let t468 = t57 * t447 + t60 * t448 + t63 * t449 + t276 * t445 - t275 * t446;
-    let t469 = t57 * t448 + t60 * t450 + t63 * t451 + t274 * t446 - t276 * t444;
-    let t470 = t57 * t449 + t60 * t451 + t63 * t452 + t275 * t444 - t274 * t445;
-    let t471 = t274 * t443 - t63 * t445 + t60 * t446;
-    let t472 = t275 * t443 - t57 * t446 + t63 * t444;
-    let t473 = t276 * t443 - t60 * t444 + t57 * t445;
+    let t456 = fma(-2.0 * t289, t320, fma(2.0, t323, fma(-2.0, t318, 2.0 * t317)))
+        + t374;
+    let t30_f = fma(-t279, t301, fma(t278, t302, fma(-t277, t300, t279 * t298)));
+    let t457 = fma(-t289, t321, fma(-t290, t320, t30_f)) + t375;
+    let t31_f = fma(-t279, t302, fma(t278, t303, fma(-t278, t298, t277 * t299)));
+    let t458 = fma(-t289, t322, fma(-t291, t320, t31_f)) + t376;
+    let t459 = fma(-2.0 * t290, t321, fma(2.0, t323, fma(-2.0, t319, 2.0 * t318)))
+        + t377;
+    let t32_f = fma(-t277, t303, fma(t279, t300, fma(-t278, t299, t277 * t301)));
+    let t460 = fma(-t290, t322, fma(-t291, t321, t32_f)) + t378;
+    let t461 = fma(-2.0 * t291, t322, fma(2.0, t323, fma(-2.0, t317, 2.0 * t319)))
+        + t379;
+    let t33_f = fma(t282, t305, fma(t279, t310, fma(t278, t309, t277 * t308)));
+    let t462 = fma(-t281, t306, t33_f) + t380;
+    let t34_f = fma(t280, t306, fma(t279, t312, fma(t278, t311, t277 * t309)));
+    let t463 = fma(-t282, t304, t34_f) + t381;
+    let t35_f = fma(t281, t304, fma(t279, t313, fma(t278, t312, t277 * t310)));
+    let t464 = fma(-t280, t305, t35_f) + t382;
+    let t465 = fma(t278, t306, fma(-t279, t305, p.m6 * t280)) + t383;
+    let t466 = fma(t279, t304, fma(-t277, t306, p.m6 * t281)) + t384;
+    let t467 = fma(t277, t305, fma(-t278, t304, p.m6 * t282)) + t385;
+    let t36_f = fma(t276, t445, fma(t63, t449, fma(t60, t448, t57 * t447)));
+    let t468 = fma(-t275, t446, t36_f);
+    let t37_f = fma(t274, t446, fma(t63, t451, fma(t60, t450, t57 * t448)));
+    let t469 = fma(-t276, t444, t37_f);
+    let t38_f = fma(t275, t444, fma(t63, t452, fma(t60, t451, t57 * t449)));
+    let t470 = fma(-t274, t445, t38_f);
+    let t471 = fma(t60, t446, fma(-t63, t445, t274 * t443));
+    let t472 = fma(t63, t444, fma(-t57, t446, t275 * t443));
+    let t473 = fma(t57, t445, fma(-t60, t444, t276 * t443));
     let t474 = t57 * t456;
     let t475 = t60 * t457;
     let t476 = t63 * t458;
@@ -1238,30 +1393,39 @@ pub fn coriolis_matrix(
     let t510 = t57 * t467;
     let t511 = t57 * t466;
     let t512 = t60 * t465;
-    let t513 = t283 * t447 + t284 * t448 + t285 * t449 + t288 * t445 - t287 * t446
-        + 0.5 * t474 + 0.5 * t475 + 0.5 * t476 + 0.5 * t483 - 0.5 * t484 + 0.5 * t495
-        - 0.5 * t496 + 0.5 * t501 - 0.5 * t502;
-    let t514 = t283 * t448 + t284 * t450 + t285 * t451 + t286 * t446 - t288 * t444
-        + 0.5 * t477 + 0.5 * t478 + 0.5 * t479 + 0.5 * t485 - 0.5 * t486 + 0.5 * t497
-        - 0.5 * t498 + 0.5 * t503 - 0.5 * t504;
-    let t515 = t283 * t449 + t284 * t451 + t285 * t452 + t287 * t444 - t286 * t445
-        + 0.5 * t480 + 0.5 * t481 + 0.5 * t482 + 0.5 * t487 - 0.5 * t488 + 0.5 * t499
-        - 0.5 * t500 + 0.5 * t505 - 0.5 * t506;
-    let t516 = t286 * t443 - t285 * t445 + t284 * t446 - 0.5 * t489 + 0.5 * t490
-        + 0.5 * t507 - 0.5 * t508;
-    let t517 = t287 * t443 - t283 * t446 + t285 * t444 - 0.5 * t491 + 0.5 * t492
-        + 0.5 * t509 - 0.5 * t510;
-    let t518 = t288 * t443 - t284 * t444 + t283 * t445 - 0.5 * t493 + 0.5 * t494
-        + 0.5 * t511 - 0.5 * t512;
-    let t519 = 0.5 * t474 + 0.5 * t475 + 0.5 * t476 + 0.5 * t483 - 0.5 * t484
-        - 0.5 * t495 + 0.5 * t496 - 0.5 * t501 + 0.5 * t502;
-    let t520 = 0.5 * t477 + 0.5 * t478 + 0.5 * t479 + 0.5 * t485 - 0.5 * t486
-        - 0.5 * t497 + 0.5 * t498 - 0.5 * t503 + 0.5 * t504;
-    let t521 = 0.5 * t480 + 0.5 * t481 + 0.5 * t482 + 0.5 * t487 - 0.5 * t488
-        - 0.5 * t499 + 0.5 * t500 - 0.5 * t505 + 0.5 * t506;
-    let t522 = 0.5 * t490 - 0.5 * t489 - 0.5 * t507 + 0.5 * t508;
-    let t523 = 0.5 * t492 - 0.5 * t491 - 0.5 * t509 + 0.5 * t510;
-    let t524 = 0.5 * t494 - 0.5 * t493 - 0.5 * t511 + 0.5 * t512;
+    let t39_f = fma(t288, t445, fma(t285, t449, fma(t284, t448, t283 * t447)));
+    let t40_f = fma(0.5, t475, fma(0.5, t474, fma(-t287, t446, t39_f)));
+    let t41_f = fma(-0.5, t484, fma(0.5, t483, fma(0.5, t476, t40_f)));
+    let t42_f = fma(0.5, t501, fma(-0.5, t496, fma(0.5, t495, t41_f)));
+    let t513 = fma(-0.5, t502, t42_f);
+    let t43_f = fma(t286, t446, fma(t285, t451, fma(t284, t450, t283 * t448)));
+    let t44_f = fma(0.5, t478, fma(0.5, t477, fma(-t288, t444, t43_f)));
+    let t45_f = fma(-0.5, t486, fma(0.5, t485, fma(0.5, t479, t44_f)));
+    let t46_f = fma(0.5, t503, fma(-0.5, t498, fma(0.5, t497, t45_f)));
+    let t514 = fma(-0.5, t504, t46_f);
+    let t47_f = fma(t287, t444, fma(t285, t452, fma(t284, t451, t283 * t449)));
+    let t48_f = fma(0.5, t481, fma(0.5, t480, fma(-t286, t445, t47_f)));
+    let t49_f = fma(-0.5, t488, fma(0.5, t487, fma(0.5, t482, t48_f)));
+    let t50_f = fma(0.5, t505, fma(-0.5, t500, fma(0.5, t499, t49_f)));
+    let t515 = fma(-0.5, t506, t50_f);
+    let t51_f = fma(-0.5, t489, fma(t284, t446, fma(-t285, t445, t286 * t443)));
+    let t516 = fma(-0.5, t508, fma(0.5, t507, fma(0.5, t490, t51_f)));
+    let t52_f = fma(-0.5, t491, fma(t285, t444, fma(-t283, t446, t287 * t443)));
+    let t517 = fma(-0.5, t510, fma(0.5, t509, fma(0.5, t492, t52_f)));
+    let t53_f = fma(-0.5, t493, fma(t283, t445, fma(-t284, t444, t288 * t443)));
+    let t518 = fma(-0.5, t512, fma(0.5, t511, fma(0.5, t494, t53_f)));
+    let t54_f = fma(0.5, t483, fma(0.5, t476, fma(0.5, t475, 0.5 * t474)));
+    let t55_f = fma(0.5, t496, fma(-0.5, t495, fma(-0.5, t484, t54_f)));
+    let t519 = fma(0.5, t502, fma(-0.5, t501, t55_f));
+    let t56_f = fma(0.5, t485, fma(0.5, t479, fma(0.5, t478, 0.5 * t477)));
+    let t57_f = fma(0.5, t498, fma(-0.5, t497, fma(-0.5, t486, t56_f)));
+    let t520 = fma(0.5, t504, fma(-0.5, t503, t57_f));
+    let t58_f = fma(0.5, t487, fma(0.5, t482, fma(0.5, t481, 0.5 * t480)));
+    let t59_f = fma(0.5, t500, fma(-0.5, t499, fma(-0.5, t488, t58_f)));
+    let t521 = fma(0.5, t506, fma(-0.5, t505, t59_f));
+    let t522 = fma(0.5, t508, fma(-0.5, t507, fma(-0.5, t489, 0.5 * t490)));
+    let t523 = fma(0.5, t510, fma(-0.5, t509, fma(-0.5, t491, 0.5 * t492)));
+    let t524 = fma(0.5, t512, fma(-0.5, t511, fma(-0.5, t493, 0.5 * t494)));
     let t525 = p.m5 + t443;
     let t526 = t254 + t444;
     let t527 = t255 + t445;
@@ -1275,30 +1439,36 @@ pub fn coriolis_matrix(
     let t535 = t270 + t453;
     let t536 = t271 + t454;
     let t537 = t272 + t455;
-    let t538 = (2.0 * t267 - 2.0 * t268 + 2.0 * t273 - 2.0 * t239 * t270) + t456;
-    let t539 = (t229 * t248 - t227 * t250 + t228 * t252 - t229 * t251 - t240 * t270
-        - t239 * t271) + t457;
-    let t540 = (t227 * t249 - t228 * t248 + t228 * t253 - t229 * t252 - t241 * t270
-        - t239 * t272) + t458;
-    let t541 = (2.0 * t268 - 2.0 * t269 + 2.0 * t273 - 2.0 * t240 * t271) + t459;
-    let t542 = (t227 * t251 - t228 * t249 + t229 * t250 - t227 * t253 - t241 * t271
-        - t240 * t272) + t460;
-    let t543 = (2.0 * t269 - 2.0 * t267 + 2.0 * t273 - 2.0 * t241 * t272) + t461;
-    let t544 = (t227 * t258 + t228 * t259 + t229 * t260 + t232 * t255 - t231 * t256)
-        + t462;
-    let t545 = (t227 * t259 + t228 * t261 + t229 * t262 + t230 * t256 - t232 * t254)
-        + t463;
-    let t546 = (t227 * t260 + t228 * t262 + t229 * t263 + t231 * t254 - t230 * t255)
-        + t464;
-    let t547 = (p.m5 * t230 - t229 * t255 + t228 * t256) + t465;
-    let t548 = (p.m5 * t231 - t227 * t256 + t229 * t254) + t466;
-    let t549 = (p.m5 * t232 - t228 * t254 + t227 * t255) + t467;
-    let t550 = t35 * t529 + t39 * t530 + t43 * t531 + t226 * t527 - t225 * t528;
-    let t551 = t35 * t530 + t39 * t532 + t43 * t533 + t224 * t528 - t226 * t526;
-    let t552 = t35 * t531 + t39 * t533 + t43 * t534 + t225 * t526 - t224 * t527;
-    let t553 = t224 * t525 - t43 * t527 + t39 * t528;
-    let t554 = t225 * t525 - t35 * t528 + t43 * t526;
-    let t555 = t226 * t525 - t39 * t526 + t35 * t527;
+    let t538 = fma(-2.0 * t239, t270, fma(2.0, t273, fma(-2.0, t268, 2.0 * t267)))
+        + t456;
+    let t60_f = fma(-t229, t251, fma(t228, t252, fma(-t227, t250, t229 * t248)));
+    let t539 = fma(-t239, t271, fma(-t240, t270, t60_f)) + t457;
+    let t61_f = fma(-t229, t252, fma(t228, t253, fma(-t228, t248, t227 * t249)));
+    let t540 = fma(-t239, t272, fma(-t241, t270, t61_f)) + t458;
+    let t541 = fma(-2.0 * t240, t271, fma(2.0, t273, fma(-2.0, t269, 2.0 * t268)))
+        + t459;
+    let t62_f = fma(-t227, t253, fma(t229, t250, fma(-t228, t249, t227 * t251)));
+    let t542 = fma(-t240, t272, fma(-t241, t271, t62_f)) + t460;
+    let t543 = fma(-2.0 * t241, t272, fma(2.0, t273, fma(-2.0, t267, 2.0 * t269)))
+        + t461;
+    let t63_f = fma(t232, t255, fma(t229, t260, fma(t228, t259, t227 * t258)));
+    let t544 = fma(-t231, t256, t63_f) + t462;
+    let t64_f = fma(t230, t256, fma(t229, t262, fma(t228, t261, t227 * t259)));
+    let t545 = fma(-t232, t254, t64_f) + t463;
+    let t65_f = fma(t231, t254, fma(t229, t263, fma(t228, t262, t227 * t260)));
+    let t546 = fma(-t230, t255, t65_f) + t464;
+    let t547 = fma(t228, t256, fma(-t229, t255, p.m5 * t230)) + t465;
+    let t548 = fma(t229, t254, fma(-t227, t256, p.m5 * t231)) + t466;
+    let t549 = fma(t227, t255, fma(-t228, t254, p.m5 * t232)) + t467;
+    let t66_f = fma(t226, t527, fma(t43, t531, fma(t39, t530, t35 * t529)));
+    let t550 = fma(-t225, t528, t66_f);
+    let t67_f = fma(t224, t528, fma(t43, t533, fma(t39, t532, t35 * t530)));
+    let t551 = fma(-t226, t526, t67_f);
+    let t68_f = fma(t225, t526, fma(t43, t534, fma(t39, t533, t35 * t531)));
+    let t552 = fma(-t224, t527, t68_f);
+    let t553 = fma(t39, t528, fma(-t43, t527, t224 * t525));
+    let t554 = fma(t43, t526, fma(-t35, t528, t225 * t525));
+    let t555 = fma(t35, t527, fma(-t39, t526, t226 * t525));
     let t556 = t35 * t538;
     let t557 = t39 * t539;
     let t558 = t43 * t540;
@@ -1338,30 +1508,39 @@ pub fn coriolis_matrix(
     let t592 = t35 * t549;
     let t593 = t35 * t548;
     let t594 = t39 * t547;
-    let t595 = t233 * t529 + t234 * t530 + t235 * t531 + t238 * t527 - t237 * t528
-        + 0.5 * t556 + 0.5 * t557 + 0.5 * t558 + 0.5 * t565 - 0.5 * t566 + 0.5 * t577
-        - 0.5 * t578 + 0.5 * t583 - 0.5 * t584;
-    let t596 = t233 * t530 + t234 * t532 + t235 * t533 + t236 * t528 - t238 * t526
-        + 0.5 * t559 + 0.5 * t560 + 0.5 * t561 + 0.5 * t567 - 0.5 * t568 + 0.5 * t579
-        - 0.5 * t580 + 0.5 * t585 - 0.5 * t586;
-    let t597 = t233 * t531 + t234 * t533 + t235 * t534 + t237 * t526 - t236 * t527
-        + 0.5 * t562 + 0.5 * t563 + 0.5 * t564 + 0.5 * t569 - 0.5 * t570 + 0.5 * t581
-        - 0.5 * t582 + 0.5 * t587 - 0.5 * t588;
-    let t598 = t236 * t525 - t235 * t527 + t234 * t528 - 0.5 * t571 + 0.5 * t572
-        + 0.5 * t589 - 0.5 * t590;
-    let t599 = t237 * t525 - t233 * t528 + t235 * t526 - 0.5 * t573 + 0.5 * t574
-        + 0.5 * t591 - 0.5 * t592;
-    let t600 = t238 * t525 - t234 * t526 + t233 * t527 - 0.5 * t575 + 0.5 * t576
-        + 0.5 * t593 - 0.5 * t594;
-    let t601 = 0.5 * t556 + 0.5 * t557 + 0.5 * t558 + 0.5 * t565 - 0.5 * t566
-        - 0.5 * t577 + 0.5 * t578 - 0.5 * t583 + 0.5 * t584;
-    let t602 = 0.5 * t559 + 0.5 * t560 + 0.5 * t561 + 0.5 * t567 - 0.5 * t568
-        - 0.5 * t579 + 0.5 * t580 - 0.5 * t585 + 0.5 * t586;
-    let t603 = 0.5 * t562 + 0.5 * t563 + 0.5 * t564 + 0.5 * t569 - 0.5 * t570
-        - 0.5 * t581 + 0.5 * t582 - 0.5 * t587 + 0.5 * t588;
-    let t604 = 0.5 * t572 - 0.5 * t571 - 0.5 * t589 + 0.5 * t590;
-    let t605 = 0.5 * t574 - 0.5 * t573 - 0.5 * t591 + 0.5 * t592;
-    let t606 = 0.5 * t576 - 0.5 * t575 - 0.5 * t593 + 0.5 * t594;
+    let t69_f = fma(t238, t527, fma(t235, t531, fma(t234, t530, t233 * t529)));
+    let t70_f = fma(0.5, t557, fma(0.5, t556, fma(-t237, t528, t69_f)));
+    let t71_f = fma(-0.5, t566, fma(0.5, t565, fma(0.5, t558, t70_f)));
+    let t72_f = fma(0.5, t583, fma(-0.5, t578, fma(0.5, t577, t71_f)));
+    let t595 = fma(-0.5, t584, t72_f);
+    let t73_f = fma(t236, t528, fma(t235, t533, fma(t234, t532, t233 * t530)));
+    let t74_f = fma(0.5, t560, fma(0.5, t559, fma(-t238, t526, t73_f)));
+    let t75_f = fma(-0.5, t568, fma(0.5, t567, fma(0.5, t561, t74_f)));
+    let t76_f = fma(0.5, t585, fma(-0.5, t580, fma(0.5, t579, t75_f)));
+    let t596 = fma(-0.5, t586, t76_f);
+    let t77_f = fma(t237, t526, fma(t235, t534, fma(t234, t533, t233 * t531)));
+    let t78_f = fma(0.5, t563, fma(0.5, t562, fma(-t236, t527, t77_f)));
+    let t79_f = fma(-0.5, t570, fma(0.5, t569, fma(0.5, t564, t78_f)));
+    let t80_f = fma(0.5, t587, fma(-0.5, t582, fma(0.5, t581, t79_f)));
+    let t597 = fma(-0.5, t588, t80_f);
+    let t81_f = fma(-0.5, t571, fma(t234, t528, fma(-t235, t527, t236 * t525)));
+    let t598 = fma(-0.5, t590, fma(0.5, t589, fma(0.5, t572, t81_f)));
+    let t82_f = fma(-0.5, t573, fma(t235, t526, fma(-t233, t528, t237 * t525)));
+    let t599 = fma(-0.5, t592, fma(0.5, t591, fma(0.5, t574, t82_f)));
+    let t83_f = fma(-0.5, t575, fma(t233, t527, fma(-t234, t526, t238 * t525)));
+    let t600 = fma(-0.5, t594, fma(0.5, t593, fma(0.5, t576, t83_f)));
+    let t84_f = fma(0.5, t565, fma(0.5, t558, fma(0.5, t557, 0.5 * t556)));
+    let t85_f = fma(0.5, t578, fma(-0.5, t577, fma(-0.5, t566, t84_f)));
+    let t601 = fma(0.5, t584, fma(-0.5, t583, t85_f));
+    let t86_f = fma(0.5, t567, fma(0.5, t561, fma(0.5, t560, 0.5 * t559)));
+    let t87_f = fma(0.5, t580, fma(-0.5, t579, fma(-0.5, t568, t86_f)));
+    let t602 = fma(0.5, t586, fma(-0.5, t585, t87_f));
+    let t88_f = fma(0.5, t569, fma(0.5, t564, fma(0.5, t563, 0.5 * t562)));
+    let t89_f = fma(0.5, t582, fma(-0.5, t581, fma(-0.5, t570, t88_f)));
+    let t603 = fma(0.5, t588, fma(-0.5, t587, t89_f));
+    let t604 = fma(0.5, t590, fma(-0.5, t589, fma(-0.5, t571, 0.5 * t572)));
+    let t605 = fma(0.5, t592, fma(-0.5, t591, fma(-0.5, t573, 0.5 * t574)));
+    let t606 = fma(0.5, t594, fma(-0.5, t593, fma(-0.5, t575, 0.5 * t576)));
     let t607 = p.m4 + t525;
     let t608 = t204 + t526;
     let t609 = t205 + t527;
@@ -1375,30 +1554,36 @@ pub fn coriolis_matrix(
     let t617 = t220 + t535;
     let t618 = t221 + t536;
     let t619 = t222 + t537;
-    let t620 = (2.0 * t217 - 2.0 * t218 + 2.0 * t223 - 2.0 * t189 * t220) + t538;
-    let t621 = (t179 * t198 - t177 * t200 + t178 * t202 - t179 * t201 - t190 * t220
-        - t189 * t221) + t539;
-    let t622 = (t177 * t199 - t178 * t198 + t178 * t203 - t179 * t202 - t191 * t220
-        - t189 * t222) + t540;
-    let t623 = (2.0 * t218 - 2.0 * t219 + 2.0 * t223 - 2.0 * t190 * t221) + t541;
-    let t624 = (t177 * t201 - t178 * t199 + t179 * t200 - t177 * t203 - t191 * t221
-        - t190 * t222) + t542;
-    let t625 = (2.0 * t219 - 2.0 * t217 + 2.0 * t223 - 2.0 * t191 * t222) + t543;
-    let t626 = (t177 * t208 + t178 * t209 + t179 * t210 + t182 * t205 - t181 * t206)
-        + t544;
-    let t627 = (t177 * t209 + t178 * t211 + t179 * t212 + t180 * t206 - t182 * t204)
-        + t545;
-    let t628 = (t177 * t210 + t178 * t212 + t179 * t213 + t181 * t204 - t180 * t205)
-        + t546;
-    let t629 = (p.m4 * t180 - t179 * t205 + t178 * t206) + t547;
-    let t630 = (p.m4 * t181 - t177 * t206 + t179 * t204) + t548;
-    let t631 = (p.m4 * t182 - t178 * t204 + t177 * t205) + t549;
-    let t632 = t36 * t611 + t40 * t612 + t44 * t613 + t176 * t609 - t175 * t610;
-    let t633 = t36 * t612 + t40 * t614 + t44 * t615 + t174 * t610 - t176 * t608;
-    let t634 = t36 * t613 + t40 * t615 + t44 * t616 + t175 * t608 - t174 * t609;
-    let t635 = t174 * t607 - t44 * t609 + t40 * t610;
-    let t636 = t175 * t607 - t36 * t610 + t44 * t608;
-    let t637 = t176 * t607 - t40 * t608 + t36 * t609;
+    let t620 = fma(-2.0 * t189, t220, fma(2.0, t223, fma(-2.0, t218, 2.0 * t217)))
+        + t538;
+    let t90_f = fma(-t179, t201, fma(t178, t202, fma(-t177, t200, t179 * t198)));
+    let t621 = fma(-t189, t221, fma(-t190, t220, t90_f)) + t539;
+    let t91_f = fma(-t179, t202, fma(t178, t203, fma(-t178, t198, t177 * t199)));
+    let t622 = fma(-t189, t222, fma(-t191, t220, t91_f)) + t540;
+    let t623 = fma(-2.0 * t190, t221, fma(2.0, t223, fma(-2.0, t219, 2.0 * t218)))
+        + t541;
+    let t92_f = fma(-t177, t203, fma(t179, t200, fma(-t178, t199, t177 * t201)));
+    let t624 = fma(-t190, t222, fma(-t191, t221, t92_f)) + t542;
+    let t625 = fma(-2.0 * t191, t222, fma(2.0, t223, fma(-2.0, t217, 2.0 * t219)))
+        + t543;
+    let t93_f = fma(t182, t205, fma(t179, t210, fma(t178, t209, t177 * t208)));
+    let t626 = fma(-t181, t206, t93_f) + t544;
+    let t94_f = fma(t180, t206, fma(t179, t212, fma(t178, t211, t177 * t209)));
+    let t627 = fma(-t182, t204, t94_f) + t545;
+    let t95_f = fma(t181, t204, fma(t179, t213, fma(t178, t212, t177 * t210)));
+    let t628 = fma(-t180, t205, t95_f) + t546;
+    let t629 = fma(t178, t206, fma(-t179, t205, p.m4 * t180)) + t547;
+    let t630 = fma(t179, t204, fma(-t177, t206, p.m4 * t181)) + t548;
+    let t631 = fma(t177, t205, fma(-t178, t204, p.m4 * t182)) + t549;
+    let t96_f = fma(t176, t609, fma(t44, t613, fma(t40, t612, t36 * t611)));
+    let t632 = fma(-t175, t610, t96_f);
+    let t97_f = fma(t174, t610, fma(t44, t615, fma(t40, t614, t36 * t612)));
+    let t633 = fma(-t176, t608, t97_f);
+    let t98_f = fma(t175, t608, fma(t44, t616, fma(t40, t615, t36 * t613)));
+    let t634 = fma(-t174, t609, t98_f);
+    let t635 = fma(t40, t610, fma(-t44, t609, t174 * t607));
+    let t636 = fma(t44, t608, fma(-t36, t610, t175 * t607));
+    let t637 = fma(t36, t609, fma(-t40, t608, t176 * t607));
     let t638 = t36 * t620;
     let t639 = t40 * t621;
     let t640 = t44 * t622;
@@ -1438,28 +1623,37 @@ pub fn coriolis_matrix(
     let t674 = t36 * t631;
     let t675 = t36 * t630;
     let t676 = t40 * t629;
-    let t677 = t183 * t611 + t184 * t612 + t185 * t613 + t188 * t609 - t187 * t610
-        + 0.5 * t638 + 0.5 * t639 + 0.5 * t640 + 0.5 * t647 - 0.5 * t648 + 0.5 * t659
-        - 0.5 * t660 + 0.5 * t665 - 0.5 * t666;
-    let t678 = t183 * t612 + t184 * t614 + t185 * t615 + t186 * t610 - t188 * t608
-        + 0.5 * t641 + 0.5 * t642 + 0.5 * t643 + 0.5 * t649 - 0.5 * t650 + 0.5 * t661
-        - 0.5 * t662 + 0.5 * t667 - 0.5 * t668;
-    let t679 = t183 * t613 + t184 * t615 + t185 * t616 + t187 * t608 - t186 * t609
-        + 0.5 * t644 + 0.5 * t645 + 0.5 * t646 + 0.5 * t651 - 0.5 * t652 + 0.5 * t663
-        - 0.5 * t664 + 0.5 * t669 - 0.5 * t670;
-    let t680 = t186 * t607 - t185 * t609 + t184 * t610 - 0.5 * t653 + 0.5 * t654
-        + 0.5 * t671 - 0.5 * t672;
-    let t681 = t187 * t607 - t183 * t610 + t185 * t608 - 0.5 * t655 + 0.5 * t656
-        + 0.5 * t673 - 0.5 * t674;
-    let t682 = 0.5 * t638 + 0.5 * t639 + 0.5 * t640 + 0.5 * t647 - 0.5 * t648
-        - 0.5 * t659 + 0.5 * t660 - 0.5 * t665 + 0.5 * t666;
-    let t683 = 0.5 * t641 + 0.5 * t642 + 0.5 * t643 + 0.5 * t649 - 0.5 * t650
-        - 0.5 * t661 + 0.5 * t662 - 0.5 * t667 + 0.5 * t668;
-    let t684 = 0.5 * t644 + 0.5 * t645 + 0.5 * t646 + 0.5 * t651 - 0.5 * t652
-        - 0.5 * t663 + 0.5 * t664 - 0.5 * t669 + 0.5 * t670;
-    let t685 = 0.5 * t654 - 0.5 * t653 - 0.5 * t671 + 0.5 * t672;
-    let t686 = 0.5 * t656 - 0.5 * t655 - 0.5 * t673 + 0.5 * t674;
-    let t687 = 0.5 * t658 - 0.5 * t657 - 0.5 * t675 + 0.5 * t676;
+    let t99_f = fma(t188, t609, fma(t185, t613, fma(t184, t612, t183 * t611)));
+    let t100_f = fma(0.5, t639, fma(0.5, t638, fma(-t187, t610, t99_f)));
+    let t101_f = fma(-0.5, t648, fma(0.5, t647, fma(0.5, t640, t100_f)));
+    let t102_f = fma(0.5, t665, fma(-0.5, t660, fma(0.5, t659, t101_f)));
+    let t677 = fma(-0.5, t666, t102_f);
+    let t103_f = fma(t186, t610, fma(t185, t615, fma(t184, t614, t183 * t612)));
+    let t104_f = fma(0.5, t642, fma(0.5, t641, fma(-t188, t608, t103_f)));
+    let t105_f = fma(-0.5, t650, fma(0.5, t649, fma(0.5, t643, t104_f)));
+    let t106_f = fma(0.5, t667, fma(-0.5, t662, fma(0.5, t661, t105_f)));
+    let t678 = fma(-0.5, t668, t106_f);
+    let t107_f = fma(t187, t608, fma(t185, t616, fma(t184, t615, t183 * t613)));
+    let t108_f = fma(0.5, t645, fma(0.5, t644, fma(-t186, t609, t107_f)));
+    let t109_f = fma(-0.5, t652, fma(0.5, t651, fma(0.5, t646, t108_f)));
+    let t110_f = fma(0.5, t669, fma(-0.5, t664, fma(0.5, t663, t109_f)));
+    let t679 = fma(-0.5, t670, t110_f);
+    let t111_f = fma(-0.5, t653, fma(t184, t610, fma(-t185, t609, t186 * t607)));
+    let t680 = fma(-0.5, t672, fma(0.5, t671, fma(0.5, t654, t111_f)));
+    let t112_f = fma(-0.5, t655, fma(t185, t608, fma(-t183, t610, t187 * t607)));
+    let t681 = fma(-0.5, t674, fma(0.5, t673, fma(0.5, t656, t112_f)));
+    let t113_f = fma(0.5, t647, fma(0.5, t640, fma(0.5, t639, 0.5 * t638)));
+    let t114_f = fma(0.5, t660, fma(-0.5, t659, fma(-0.5, t648, t113_f)));
+    let t682 = fma(0.5, t666, fma(-0.5, t665, t114_f));
+    let t115_f = fma(0.5, t649, fma(0.5, t643, fma(0.5, t642, 0.5 * t641)));
+    let t116_f = fma(0.5, t662, fma(-0.5, t661, fma(-0.5, t650, t115_f)));
+    let t683 = fma(0.5, t668, fma(-0.5, t667, t116_f));
+    let t117_f = fma(0.5, t651, fma(0.5, t646, fma(0.5, t645, 0.5 * t644)));
+    let t118_f = fma(0.5, t664, fma(-0.5, t663, fma(-0.5, t652, t117_f)));
+    let t684 = fma(0.5, t670, fma(-0.5, t669, t118_f));
+    let t685 = fma(0.5, t672, fma(-0.5, t671, fma(-0.5, t653, 0.5 * t654)));
+    let t686 = fma(0.5, t674, fma(-0.5, t673, fma(-0.5, t655, 0.5 * t656)));
+    let t687 = fma(0.5, t676, fma(-0.5, t675, fma(-0.5, t657, 0.5 * t658)));
     let t688 = p.m3 + t607;
     let t689 = t154 + t608;
     let t690 = t155 + t609;
@@ -1473,30 +1667,36 @@ pub fn coriolis_matrix(
     let t698 = t170 + t617;
     let t699 = t171 + t618;
     let t700 = t172 + t619;
-    let t701 = (2.0 * t167 - 2.0 * t168 + 2.0 * t173 - 2.0 * t139 * t170) + t620;
-    let t702 = (t129 * t148 - t127 * t150 + t128 * t152 - t129 * t151 - t140 * t170
-        - t139 * t171) + t621;
-    let t703 = (t127 * t149 - t128 * t148 + t128 * t153 - t129 * t152 - t141 * t170
-        - t139 * t172) + t622;
-    let t704 = (2.0 * t168 - 2.0 * t169 + 2.0 * t173 - 2.0 * t140 * t171) + t623;
-    let t705 = (t127 * t151 - t128 * t149 + t129 * t150 - t127 * t153 - t141 * t171
-        - t140 * t172) + t624;
-    let t706 = (2.0 * t169 - 2.0 * t167 + 2.0 * t173 - 2.0 * t141 * t172) + t625;
-    let t707 = (t127 * t158 + t128 * t159 + t129 * t160 + t132 * t155 - t131 * t156)
-        + t626;
-    let t708 = (t127 * t159 + t128 * t161 + t129 * t162 + t130 * t156 - t132 * t154)
-        + t627;
-    let t709 = (t127 * t160 + t128 * t162 + t129 * t163 + t131 * t154 - t130 * t155)
-        + t628;
-    let t710 = (p.m3 * t130 - t129 * t155 + t128 * t156) + t629;
-    let t711 = (p.m3 * t131 - t127 * t156 + t129 * t154) + t630;
-    let t712 = (p.m3 * t132 - t128 * t154 + t127 * t155) + t631;
-    let t713 = t24 * t692 + t28 * t693 + t32 * t694 + t126 * t690 - t125 * t691;
-    let t714 = t24 * t693 + t28 * t695 + t32 * t696 + t124 * t691 - t126 * t689;
-    let t715 = t24 * t694 + t28 * t696 + t32 * t697 + t125 * t689 - t124 * t690;
-    let t716 = t124 * t688 - t32 * t690 + t28 * t691;
-    let t717 = t125 * t688 - t24 * t691 + t32 * t689;
-    let t718 = t126 * t688 - t28 * t689 + t24 * t690;
+    let t701 = fma(-2.0 * t139, t170, fma(2.0, t173, fma(-2.0, t168, 2.0 * t167)))
+        + t620;
+    let t119_f = fma(-t129, t151, fma(t128, t152, fma(-t127, t150, t129 * t148)));
+    let t702 = fma(-t139, t171, fma(-t140, t170, t119_f)) + t621;
+    let t120_f = fma(-t129, t152, fma(t128, t153, fma(-t128, t148, t127 * t149)));
+    let t703 = fma(-t139, t172, fma(-t141, t170, t120_f)) + t622;
+    let t704 = fma(-2.0 * t140, t171, fma(2.0, t173, fma(-2.0, t169, 2.0 * t168)))
+        + t623;
+    let t121_f = fma(-t127, t153, fma(t129, t150, fma(-t128, t149, t127 * t151)));
+    let t705 = fma(-t140, t172, fma(-t141, t171, t121_f)) + t624;
+    let t706 = fma(-2.0 * t141, t172, fma(2.0, t173, fma(-2.0, t167, 2.0 * t169)))
+        + t625;
+    let t122_f = fma(t132, t155, fma(t129, t160, fma(t128, t159, t127 * t158)));
+    let t707 = fma(-t131, t156, t122_f) + t626;
+    let t123_f = fma(t130, t156, fma(t129, t162, fma(t128, t161, t127 * t159)));
+    let t708 = fma(-t132, t154, t123_f) + t627;
+    let t124_f = fma(t131, t154, fma(t129, t163, fma(t128, t162, t127 * t160)));
+    let t709 = fma(-t130, t155, t124_f) + t628;
+    let t710 = fma(t128, t156, fma(-t129, t155, p.m3 * t130)) + t629;
+    let t711 = fma(t129, t154, fma(-t127, t156, p.m3 * t131)) + t630;
+    let t712 = fma(t127, t155, fma(-t128, t154, p.m3 * t132)) + t631;
+    let t125_f = fma(t126, t690, fma(t32, t694, fma(t28, t693, t24 * t692)));
+    let t713 = fma(-t125, t691, t125_f);
+    let t126_f = fma(t124, t691, fma(t32, t696, fma(t28, t695, t24 * t693)));
+    let t714 = fma(-t126, t689, t126_f);
+    let t127_f = fma(t125, t689, fma(t32, t697, fma(t28, t696, t24 * t694)));
+    let t715 = fma(-t124, t690, t127_f);
+    let t716 = fma(t28, t691, fma(-t32, t690, t124 * t688));
+    let t717 = fma(t32, t689, fma(-t24, t691, t125 * t688));
+    let t718 = fma(t24, t690, fma(-t28, t689, t126 * t688));
     let t719 = t24 * t701;
     let t720 = t28 * t702;
     let t721 = t32 * t703;
@@ -1532,14 +1732,17 @@ pub fn coriolis_matrix(
     let t751 = t32 * t711;
     let t752 = t32 * t710;
     let t753 = t24 * t712;
-    let t754 = 0.5 * t719 + 0.5 * t720 + 0.5 * t721 + 0.5 * t728 - 0.5 * t729
-        - 0.5 * t738 + 0.5 * t739 - 0.5 * t744 + 0.5 * t745;
-    let t755 = 0.5 * t722 + 0.5 * t723 + 0.5 * t724 + 0.5 * t730 - 0.5 * t731
-        - 0.5 * t740 + 0.5 * t741 - 0.5 * t746 + 0.5 * t747;
-    let t756 = 0.5 * t725 + 0.5 * t726 + 0.5 * t727 + 0.5 * t732 - 0.5 * t733
-        - 0.5 * t742 + 0.5 * t743 - 0.5 * t748 + 0.5 * t749;
-    let t757 = 0.5 * t735 - 0.5 * t734 - 0.5 * t750 + 0.5 * t751;
-    let t758 = 0.5 * t737 - 0.5 * t736 - 0.5 * t752 + 0.5 * t753;
+    let t128_f = fma(0.5, t728, fma(0.5, t721, fma(0.5, t720, 0.5 * t719)));
+    let t129_f = fma(0.5, t739, fma(-0.5, t738, fma(-0.5, t729, t128_f)));
+    let t754 = fma(0.5, t745, fma(-0.5, t744, t129_f));
+    let t130_f = fma(0.5, t730, fma(0.5, t724, fma(0.5, t723, 0.5 * t722)));
+    let t131_f = fma(0.5, t741, fma(-0.5, t740, fma(-0.5, t731, t130_f)));
+    let t755 = fma(0.5, t747, fma(-0.5, t746, t131_f));
+    let t132_f = fma(0.5, t732, fma(0.5, t727, fma(0.5, t726, 0.5 * t725)));
+    let t133_f = fma(0.5, t743, fma(-0.5, t742, fma(-0.5, t733, t132_f)));
+    let t756 = fma(0.5, t749, fma(-0.5, t748, t133_f));
+    let t757 = fma(0.5, t751, fma(-0.5, t750, fma(-0.5, t734, 0.5 * t735)));
+    let t758 = fma(0.5, t753, fma(-0.5, t752, fma(-0.5, t736, 0.5 * t737)));
     let t759 = p.m2 + t688;
     let t760 = t104 + t689;
     let t761 = t105 + t690;
@@ -1548,169 +1751,251 @@ pub fn coriolis_matrix(
     let t764 = t110 + t694;
     let t765 = t112 + t696;
     let t766 = t122 + t700;
-    let t767 = (dq1 * t98 - t80 * t100 + t81 * t102 - dq1 * t101 - t91 * t120
-        - t90 * t121) + t702;
-    let t768 = (t80 * t110 + t81 * t112 + dq1 * t113 + t83 * t104 - t82 * t105) + t709;
-    let t769 = (t80 * t105 - t81 * t104) + t712;
-    let t770 = t14
-        * ((t80 * t99 - t81 * t98 + t81 * t103 - dq1 * t102 - t92 * t120 - t90 * t122)
-            + t703);
-    let t771 = t13
-        * ((t80 * t101 - t81 * t99 + dq1 * t100 - t80 * t103 - t92 * t121 - t91 * t122)
-            + t705);
+    let t134_f = fma(-dq1, t101, fma(t81, t102, fma(-t80, t100, dq1 * t98)));
+    let t767 = fma(-t90, t121, fma(-t91, t120, t134_f)) + t702;
+    let t135_f = fma(t83, t104, fma(dq1, t113, fma(t81, t112, t80 * t110)));
+    let t768 = fma(-t82, t105, t135_f) + t709;
+    let t769 = fma(-t81, t104, t80 * t105) + t712;
+    let t136_f = fma(-dq1, t102, fma(t81, t103, fma(-t81, t98, t80 * t99)));
+    let t770 = t14 * (fma(-t90, t122, fma(-t92, t120, t136_f)) + t703);
+    let t137_f = fma(-t80, t103, fma(dq1, t100, fma(-t81, t99, t80 * t101)));
+    let t771 = t13 * (fma(-t91, t122, fma(-t92, t121, t137_f)) + t705);
     let t772 = t79 * (t120 + t698);
     let t773 = t78 * (t121 + t699);
-    let t774 = t14 * ((t80 * t109 + t81 * t111 + dq1 * t112 + t82 * t106) + t708);
-    let t775 = t13 * ((t80 * t108 + t81 * t109 + dq1 * t110 - t83 * t106) + t707);
-    let t776 = t78 * ((p.m2 * t83 - t80 * t106 + dq1 * t104) + t711);
-    let t777 = t79 * ((p.m2 * t82 - dq1 * t105 + t81 * t106) + t710);
+    let t774 = t14 * (fma(t82, t106, fma(dq1, t112, fma(t81, t111, t80 * t109))) + t708);
+    let t775 = t13
+        * (fma(-t83, t106, fma(dq1, t110, fma(t81, t109, t80 * t108))) + t707);
+    let t776 = t78 * (fma(dq1, t104, fma(-t80, t106, p.m2 * t83)) + t711);
+    let t777 = t79 * (fma(t81, t106, fma(-dq1, t105, p.m2 * t82)) + t710);
+    let t138_f = fma(t88, t760, fma(t86, t113 + t697, fma(t85, t765, t84 * t764)));
+    let t139_f = fma(0.5, t771, fma(0.5, t770, fma(-t87, t761, t138_f)));
+    let t140_f = fma(0.5, t774, fma(-0.5, t773, fma(0.5, t772, t139_f)));
+    let t141_f = fma(t137, t689, fma(t135, t697, fma(t134, t696, t133 * t694)));
+    let t142_f = fma(0.5, t726, fma(0.5, t725, fma(-t136, t690, t141_f)));
+    let t143_f = fma(-0.5, t733, fma(0.5, t732, fma(0.5, t727, t142_f)));
+    let t144_f = fma(0.5, t748, fma(-0.5, t743, fma(0.5, t742, t143_f)));
+    let t145_f = fma(-0.5, t773, fma(0.5, t772, fma(0.5, t771, 0.5 * t770)));
+    let t146_f = fma(-0.5, t776, fma(0.5, t775, fma(-0.5, t774, t145_f)));
+    let t147_f = fma(
+        -0.5 * t13,
+        t768,
+        fma(
+            -0.5 * t79,
+            t766,
+            fma(
+                0.5 * t13,
+                t767,
+                0.5 * t14
+                    * (fma(-2.0 * t90, t120, fma(2.0, t123, fma(-2.0, t118, 2.0 * t117)))
+                        + t701),
+            ),
+        ),
+    );
+    let t148_f = fma(
+        0.5 * t14,
+        t768,
+        fma(
+            0.5 * t78,
+            t766,
+            fma(
+                0.5 * t13,
+                fma(-2.0 * t91, t121, fma(2.0, t123, fma(-2.0, t119, 2.0 * t118)))
+                    + t704,
+                0.5 * t14 * t767,
+            ),
+        ),
+    );
+    let t149_f = fma(
+        t87,
+        fma(t13, t762, t78 * t759),
+        fma(
+            t86,
+            fma(-t78, t761, fma(t79, t760, fma(t13, t765, t14 * t764))),
+            fma(
+                t85,
+                fma(t78, t762, fma(t13, t111 + t695, t14 * t763)),
+                t84 * fma(-t79, t762, fma(t13, t763, t14 * (t108 + t692))),
+            ),
+        ),
+    );
+    let t150_f = fma(
+        t14,
+        fma(-0.5 * t79, t769, t147_f),
+        fma(
+            t89,
+            fma(-t13, t760, t14 * t761),
+            fma(t88, fma(-t14, t762, t79 * t759), t149_f),
+        ),
+    );
+    let t151_f = fma(t138, t690, fma(t135, t694, fma(t134, t693, t133 * t692)));
+    let t152_f = fma(0.5, t720, fma(0.5, t719, fma(-t137, t691, t151_f)));
+    let t153_f = fma(-0.5, t729, fma(0.5, t728, fma(0.5, t721, t152_f)));
+    let t154_f = fma(0.5, t744, fma(-0.5, t739, fma(0.5, t738, t153_f)));
+    let t155_f = fma(t136, t691, fma(t135, t696, fma(t134, t695, t133 * t693)));
+    let t156_f = fma(0.5, t723, fma(0.5, t722, fma(-t138, t689, t155_f)));
+    let t157_f = fma(-0.5, t731, fma(0.5, t730, fma(0.5, t724, t156_f)));
+    let t158_f = fma(0.5, t746, fma(-0.5, t741, fma(0.5, t740, t157_f)));
+    let t159_f = fma(-0.5, t734, fma(t134, t691, fma(-t135, t690, t136 * t688)));
+    let t160_f = fma(-0.5, t736, fma(t135, t689, fma(-t133, t691, t137 * t688)));
+    let t161_f = fma(t87, t716, fma(t86, t715, fma(t85, t714, t84 * t713)));
+    let t162_f = fma(t14, t754, fma(t89, t718, fma(t88, t717, t161_f)));
+    let t163_f = fma(t136, t716, fma(t135, t715, fma(t134, t714, t133 * t713)));
+    let t164_f = fma(t24, t754, fma(t138, t718, fma(t137, t717, t163_f)));
+    let t165_f = fma(t124, t757, fma(t32, t756, fma(t28, t755, t164_f)));
+    let t166_f = fma(-0.5, t657, fma(t183, t609, fma(-t184, t608, t188 * t607)));
+    let t167_f = fma(t124, t680, fma(t32, t679, fma(t28, t678, t24 * t677)));
+    let t168_f = fma(t124, t598, fma(t32, t597, fma(t28, t596, t24 * t595)));
+    let t169_f = fma(t124, t516, fma(t32, t515, fma(t28, t514, t24 * t513)));
+    let t170_f = fma(t124, t434, fma(t32, t433, fma(t28, t432, t24 * t431)));
+    let t171_f = fma(t87, t635, fma(t86, t634, fma(t85, t633, t84 * t632)));
+    let t172_f = fma(t14, t682, fma(t89, t637, fma(t88, t636, t171_f)));
+    let t173_f = fma(t136, t635, fma(t135, t634, fma(t134, t633, t133 * t632)));
+    let t174_f = fma(t24, t682, fma(t138, t637, fma(t137, t636, t173_f)));
+    let t175_f = fma(t124, t685, fma(t32, t684, fma(t28, t683, t174_f)));
+    let t176_f = fma(t186, t635, fma(t185, t634, fma(t184, t633, t183 * t632)));
+    let t177_f = fma(t36, t682, fma(t188, t637, fma(t187, t636, t176_f)));
+    let t178_f = fma(t174, t685, fma(t44, t684, fma(t40, t683, t177_f)));
+    let t179_f = fma(t174, t598, fma(t44, t597, fma(t40, t596, t36 * t595)));
+    let t180_f = fma(t174, t516, fma(t44, t515, fma(t40, t514, t36 * t513)));
+    let t181_f = fma(t174, t434, fma(t44, t433, fma(t40, t432, t36 * t431)));
+    let t182_f = fma(t87, t553, fma(t86, t552, fma(t85, t551, t84 * t550)));
+    let t183_f = fma(t14, t601, fma(t89, t555, fma(t88, t554, t182_f)));
+    let t184_f = fma(t136, t553, fma(t135, t552, fma(t134, t551, t133 * t550)));
+    let t185_f = fma(t24, t601, fma(t138, t555, fma(t137, t554, t184_f)));
+    let t186_f = fma(t124, t604, fma(t32, t603, fma(t28, t602, t185_f)));
+    let t187_f = fma(t186, t553, fma(t185, t552, fma(t184, t551, t183 * t550)));
+    let t188_f = fma(t36, t601, fma(t188, t555, fma(t187, t554, t187_f)));
+    let t189_f = fma(t174, t604, fma(t44, t603, fma(t40, t602, t188_f)));
+    let t190_f = fma(t236, t553, fma(t235, t552, fma(t234, t551, t233 * t550)));
+    let t191_f = fma(t35, t601, fma(t238, t555, fma(t237, t554, t190_f)));
+    let t192_f = fma(t224, t604, fma(t43, t603, fma(t39, t602, t191_f)));
+    let t193_f = fma(t224, t516, fma(t43, t515, fma(t39, t514, t35 * t513)));
+    let t194_f = fma(t224, t434, fma(t43, t433, fma(t39, t432, t35 * t431)));
+    let t195_f = fma(t87, t471, fma(t86, t470, fma(t85, t469, t84 * t468)));
+    let t196_f = fma(t14, t519, fma(t89, t473, fma(t88, t472, t195_f)));
+    let t197_f = fma(t136, t471, fma(t135, t470, fma(t134, t469, t133 * t468)));
+    let t198_f = fma(t24, t519, fma(t138, t473, fma(t137, t472, t197_f)));
+    let t199_f = fma(t124, t522, fma(t32, t521, fma(t28, t520, t198_f)));
+    let t200_f = fma(t186, t471, fma(t185, t470, fma(t184, t469, t183 * t468)));
+    let t201_f = fma(t36, t519, fma(t188, t473, fma(t187, t472, t200_f)));
+    let t202_f = fma(t174, t522, fma(t44, t521, fma(t40, t520, t201_f)));
+    let t203_f = fma(t236, t471, fma(t235, t470, fma(t234, t469, t233 * t468)));
+    let t204_f = fma(t35, t519, fma(t238, t473, fma(t237, t472, t203_f)));
+    let t205_f = fma(t224, t522, fma(t43, t521, fma(t39, t520, t204_f)));
+    let t206_f = fma(t286, t471, fma(t285, t470, fma(t284, t469, t283 * t468)));
+    let t207_f = fma(t57, t519, fma(t288, t473, fma(t287, t472, t206_f)));
+    let t208_f = fma(t274, t522, fma(t63, t521, fma(t60, t520, t207_f)));
+    let t209_f = fma(t274, t434, fma(t63, t433, fma(t60, t432, t57 * t431)));
+    let t210_f = fma(t87, t389, fma(t86, t388, fma(t85, t387, t84 * t386)));
+    let t211_f = fma(t14, t437, fma(t89, t391, fma(t88, t390, t210_f)));
+    let t212_f = fma(t136, t389, fma(t135, t388, fma(t134, t387, t133 * t386)));
+    let t213_f = fma(t24, t437, fma(t138, t391, fma(t137, t390, t212_f)));
+    let t214_f = fma(t124, t440, fma(t32, t439, fma(t28, t438, t213_f)));
+    let t215_f = fma(t186, t389, fma(t185, t388, fma(t184, t387, t183 * t386)));
+    let t216_f = fma(t36, t437, fma(t188, t391, fma(t187, t390, t215_f)));
+    let t217_f = fma(t174, t440, fma(t44, t439, fma(t40, t438, t216_f)));
+    let t218_f = fma(t236, t389, fma(t235, t388, fma(t234, t387, t233 * t386)));
+    let t219_f = fma(t35, t437, fma(t238, t391, fma(t237, t390, t218_f)));
+    let t220_f = fma(t224, t440, fma(t43, t439, fma(t39, t438, t219_f)));
+    let t221_f = fma(t286, t389, fma(t285, t388, fma(t284, t387, t283 * t386)));
+    let t222_f = fma(t57, t437, fma(t288, t391, fma(t287, t390, t221_f)));
+    let t223_f = fma(t274, t440, fma(t63, t439, fma(t60, t438, t222_f)));
     [
         [
             0.5
-                * (2.0 * p.m1 * (t76 * (-dq1 * t77) + t77 * (dq1 * t76))
-                    + ((2.0 * t119 - 2.0 * t117 + 2.0 * t123 - 2.0 * t92 * t122)
-                        + t706)),
-            t84 * t764 + t85 * t765 + t86 * (t113 + t697) + t88 * t760 - t87 * t761
-                + 0.5 * t770 + 0.5 * t771 + 0.5 * t772 - 0.5 * t773 + 0.5 * t774
-                - 0.5 * t775 + 0.5 * t776 - 0.5 * t777,
-            t133 * t694 + t134 * t696 + t135 * t697 + t137 * t689 - t136 * t690
-                + 0.5 * t725 + 0.5 * t726 + 0.5 * t727 + 0.5 * t732 - 0.5 * t733
-                + 0.5 * t742 - 0.5 * t743 + 0.5 * t748 - 0.5 * t749,
+                * fma(
+                    2.0 * p.m1,
+                    fma(t77, dq1 * t76, t76 * (-dq1 * t77)),
+                    fma(-2.0 * t92, t122, fma(2.0, t123, fma(-2.0, t117, 2.0 * t119)))
+                        + t706,
+                ),
+            fma(-0.5, t777, fma(0.5, t776, fma(-0.5, t775, t140_f))),
+            fma(-0.5, t749, t144_f),
             t679,
             t597,
             t515,
             t433,
         ],
         [
-            0.5 * t770 + 0.5 * t771 + 0.5 * t772 - 0.5 * t773 - 0.5 * t774 + 0.5 * t775
-                - 0.5 * t776 + 0.5 * t777,
-            t84 * (t14 * (t108 + t692) + t13 * t763 - t79 * t762)
-                + t85 * (t14 * t763 + t13 * (t111 + t695) + t78 * t762)
-                + t86 * (t14 * t764 + t13 * t765 + t79 * t760 - t78 * t761)
-                + t87 * (t78 * t759 + t13 * t762) + t88 * (t79 * t759 - t14 * t762)
-                + t89 * (t14 * t761 - t13 * t760)
-                + t14
-                    * (0.5 * t14
-                        * ((2.0 * t117 - 2.0 * t118 + 2.0 * t123 - 2.0 * t90 * t120)
-                            + t701) + 0.5 * t13 * t767 - 0.5 * t79 * t766
-                        - 0.5 * t13 * t768 - 0.5 * t79 * t769)
-                + t13
-                    * (0.5 * t14 * t767
-                        + 0.5 * t13
-                            * ((2.0 * t118 - 2.0 * t119 + 2.0 * t123 - 2.0 * t91 * t121)
-                                + t704) + 0.5 * t78 * t766 + 0.5 * t14 * t768
-                        + 0.5 * t78 * t769) + t78 * (0.5 * t13 * t766 - 0.5 * t13 * t769)
-                + t79 * (0.5 * t14 * t769 - 0.5 * t14 * t766),
-            t14
-                * (t133 * t692 + t134 * t693 + t135 * t694 + t138 * t690 - t137 * t691
-                    + 0.5 * t719 + 0.5 * t720 + 0.5 * t721 + 0.5 * t728 - 0.5 * t729
-                    + 0.5 * t738 - 0.5 * t739 + 0.5 * t744 - 0.5 * t745)
-                + t13
-                    * (t133 * t693 + t134 * t695 + t135 * t696 + t136 * t691
-                        - t138 * t689 + 0.5 * t722 + 0.5 * t723 + 0.5 * t724 + 0.5 * t730
-                        - 0.5 * t731 + 0.5 * t740 - 0.5 * t741 + 0.5 * t746 - 0.5 * t747)
-                + t78
-                    * (t136 * t688 - t135 * t690 + t134 * t691 - 0.5 * t734 + 0.5 * t735
-                        + 0.5 * t750 - 0.5 * t751)
-                + t79
-                    * (t137 * t688 - t133 * t691 + t135 * t689 - 0.5 * t736 + 0.5 * t737
-                        + 0.5 * t752 - 0.5 * t753),
-            t14 * t677 + t13 * t678 + t78 * t680 + t79 * t681,
-            t14 * t595 + t13 * t596 + t78 * t598 + t79 * t599,
-            t14 * t513 + t13 * t514 + t78 * t516 + t79 * t517,
-            t14 * t431 + t13 * t432 + t78 * t434 + t79 * t435,
+            fma(0.5, t777, t146_f),
+            fma(
+                t79,
+                fma(-0.5 * t14, t766, 0.5 * t14 * t769),
+                fma(
+                    t78,
+                    fma(-0.5 * t13, t769, 0.5 * t13 * t766),
+                    fma(t13, fma(0.5 * t78, t769, t148_f), t150_f),
+                ),
+            ),
+            fma(
+                t79,
+                fma(-0.5, t753, fma(0.5, t752, fma(0.5, t737, t160_f))),
+                fma(
+                    t78,
+                    fma(-0.5, t751, fma(0.5, t750, fma(0.5, t735, t159_f))),
+                    fma(t13, fma(-0.5, t747, t158_f), t14 * fma(-0.5, t745, t154_f)),
+                ),
+            ),
+            fma(t79, t681, fma(t78, t680, fma(t13, t678, t14 * t677))),
+            fma(t79, t599, fma(t78, t598, fma(t13, t596, t14 * t595))),
+            fma(t79, t517, fma(t78, t516, fma(t13, t514, t14 * t513))),
+            fma(t79, t435, fma(t78, t434, fma(t13, t432, t14 * t431))),
         ],
         [
             t756,
-            t84 * t713 + t85 * t714 + t86 * t715 + t87 * t716 + t88 * t717 + t89 * t718
-                + t14 * t754 + t13 * t755 + t78 * t757 + t79 * t758,
-            t133 * t713 + t134 * t714 + t135 * t715 + t136 * t716 + t137 * t717
-                + t138 * t718 + t24 * t754 + t28 * t755 + t32 * t756 + t124 * t757
-                + t125 * t758
-                + t126
-                    * (0.5 * t24 * t699 - 0.5 * t28 * t698 - 0.5 * t24 * t711
-                        + 0.5 * t28 * t710),
-            t24 * t677 + t28 * t678 + t32 * t679 + t124 * t680 + t125 * t681
-                + t126
-                    * (t188 * t607 - t184 * t608 + t183 * t609 - 0.5 * t657 + 0.5 * t658
-                        + 0.5 * t675 - 0.5 * t676),
-            t24 * t595 + t28 * t596 + t32 * t597 + t124 * t598 + t125 * t599
-                + t126 * t600,
-            t24 * t513 + t28 * t514 + t32 * t515 + t124 * t516 + t125 * t517
-                + t126 * t518,
-            t24 * t431 + t28 * t432 + t32 * t433 + t124 * t434 + t125 * t435
-                + t126 * t436,
+            fma(t79, t758, fma(t78, t757, fma(t13, t755, t162_f))),
+            fma(
+                t126,
+                fma(
+                    0.5 * t28,
+                    t710,
+                    fma(-0.5 * t24, t711, fma(-0.5 * t28, t698, 0.5 * t24 * t699)),
+                ),
+                fma(t125, t758, t165_f),
+            ),
+            fma(
+                t126,
+                fma(-0.5, t676, fma(0.5, t675, fma(0.5, t658, t166_f))),
+                fma(t125, t681, t167_f),
+            ),
+            fma(t126, t600, fma(t125, t599, t168_f)),
+            fma(t126, t518, fma(t125, t517, t169_f)),
+            fma(t126, t436, fma(t125, t435, t170_f)),
         ],
         [
             t684,
-            t84 * t632 + t85 * t633 + t86 * t634 + t87 * t635 + t88 * t636 + t89 * t637
-                + t14 * t682 + t13 * t683 + t78 * t685 + t79 * t686,
-            t133 * t632 + t134 * t633 + t135 * t634 + t136 * t635 + t137 * t636
-                + t138 * t637 + t24 * t682 + t28 * t683 + t32 * t684 + t124 * t685
-                + t125 * t686 + t126 * t687,
-            t183 * t632 + t184 * t633 + t185 * t634 + t186 * t635 + t187 * t636
-                + t188 * t637 + t36 * t682 + t40 * t683 + t44 * t684 + t174 * t685
-                + t175 * t686 + t176 * t687,
-            t36 * t595 + t40 * t596 + t44 * t597 + t174 * t598 + t175 * t599
-                + t176 * t600,
-            t36 * t513 + t40 * t514 + t44 * t515 + t174 * t516 + t175 * t517
-                + t176 * t518,
-            t36 * t431 + t40 * t432 + t44 * t433 + t174 * t434 + t175 * t435
-                + t176 * t436,
+            fma(t79, t686, fma(t78, t685, fma(t13, t683, t172_f))),
+            fma(t126, t687, fma(t125, t686, t175_f)),
+            fma(t176, t687, fma(t175, t686, t178_f)),
+            fma(t176, t600, fma(t175, t599, t179_f)),
+            fma(t176, t518, fma(t175, t517, t180_f)),
+            fma(t176, t436, fma(t175, t435, t181_f)),
         ],
         [
             t603,
-            t84 * t550 + t85 * t551 + t86 * t552 + t87 * t553 + t88 * t554 + t89 * t555
-                + t14 * t601 + t13 * t602 + t78 * t604 + t79 * t605,
-            t133 * t550 + t134 * t551 + t135 * t552 + t136 * t553 + t137 * t554
-                + t138 * t555 + t24 * t601 + t28 * t602 + t32 * t603 + t124 * t604
-                + t125 * t605 + t126 * t606,
-            t183 * t550 + t184 * t551 + t185 * t552 + t186 * t553 + t187 * t554
-                + t188 * t555 + t36 * t601 + t40 * t602 + t44 * t603 + t174 * t604
-                + t175 * t605 + t176 * t606,
-            t233 * t550 + t234 * t551 + t235 * t552 + t236 * t553 + t237 * t554
-                + t238 * t555 + t35 * t601 + t39 * t602 + t43 * t603 + t224 * t604
-                + t225 * t605 + t226 * t606,
-            t35 * t513 + t39 * t514 + t43 * t515 + t224 * t516 + t225 * t517
-                + t226 * t518,
-            t35 * t431 + t39 * t432 + t43 * t433 + t224 * t434 + t225 * t435
-                + t226 * t436,
+            fma(t79, t605, fma(t78, t604, fma(t13, t602, t183_f))),
+            fma(t126, t606, fma(t125, t605, t186_f)),
+            fma(t176, t606, fma(t175, t605, t189_f)),
+            fma(t226, t606, fma(t225, t605, t192_f)),
+            fma(t226, t518, fma(t225, t517, t193_f)),
+            fma(t226, t436, fma(t225, t435, t194_f)),
         ],
         [
             t521,
-            t84 * t468 + t85 * t469 + t86 * t470 + t87 * t471 + t88 * t472 + t89 * t473
-                + t14 * t519 + t13 * t520 + t78 * t522 + t79 * t523,
-            t133 * t468 + t134 * t469 + t135 * t470 + t136 * t471 + t137 * t472
-                + t138 * t473 + t24 * t519 + t28 * t520 + t32 * t521 + t124 * t522
-                + t125 * t523 + t126 * t524,
-            t183 * t468 + t184 * t469 + t185 * t470 + t186 * t471 + t187 * t472
-                + t188 * t473 + t36 * t519 + t40 * t520 + t44 * t521 + t174 * t522
-                + t175 * t523 + t176 * t524,
-            t233 * t468 + t234 * t469 + t235 * t470 + t236 * t471 + t237 * t472
-                + t238 * t473 + t35 * t519 + t39 * t520 + t43 * t521 + t224 * t522
-                + t225 * t523 + t226 * t524,
-            t283 * t468 + t284 * t469 + t285 * t470 + t286 * t471 + t287 * t472
-                + t288 * t473 + t57 * t519 + t60 * t520 + t63 * t521 + t274 * t522
-                + t275 * t523 + t276 * t524,
-            t57 * t431 + t60 * t432 + t63 * t433 + t274 * t434 + t275 * t435
-                + t276 * t436,
+            fma(t79, t523, fma(t78, t522, fma(t13, t520, t196_f))),
+            fma(t126, t524, fma(t125, t523, t199_f)),
+            fma(t176, t524, fma(t175, t523, t202_f)),
+            fma(t226, t524, fma(t225, t523, t205_f)),
+            fma(t276, t524, fma(t275, t523, t208_f)),
+            fma(t276, t436, fma(t275, t435, t209_f)),
         ],
         [
             t439,
-            t84 * t386 + t85 * t387 + t86 * t388 + t87 * t389 + t88 * t390 + t89 * t391
-                + t14 * t437 + t13 * t438 + t78 * t440 + t79 * t441,
-            t133 * t386 + t134 * t387 + t135 * t388 + t136 * t389 + t137 * t390
-                + t138 * t391 + t24 * t437 + t28 * t438 + t32 * t439 + t124 * t440
-                + t125 * t441 + t126 * t442,
-            t183 * t386 + t184 * t387 + t185 * t388 + t186 * t389 + t187 * t390
-                + t188 * t391 + t36 * t437 + t40 * t438 + t44 * t439 + t174 * t440
-                + t175 * t441 + t176 * t442,
-            t233 * t386 + t234 * t387 + t235 * t388 + t236 * t389 + t237 * t390
-                + t238 * t391 + t35 * t437 + t39 * t438 + t43 * t439 + t224 * t440
-                + t225 * t441 + t226 * t442,
-            t283 * t386 + t284 * t387 + t285 * t388 + t286 * t389 + t287 * t390
-                + t288 * t391 + t57 * t437 + t60 * t438 + t63 * t439 + t274 * t440
-                + t275 * t441 + t276 * t442,
+            fma(t79, t441, fma(t78, t440, fma(t13, t438, t211_f))),
+            fma(t126, t442, fma(t125, t441, t214_f)),
+            fma(t176, t442, fma(t175, t441, t217_f)),
+            fma(t226, t442, fma(t225, t441, t220_f)),
+            fma(t276, t442, fma(t275, t441, t223_f)),
             0.0,
         ],
     ]
@@ -1742,73 +2027,110 @@ pub fn gravity(p: &Params, q: &[f64; DOF]) -> [f64; DOF] {
     let t16 = -t14 - t15;
     let t17 = p.m5 * p.c5y;
     let t18 = p.m6 * p.c6z;
-    let t19 = p.m7 * t16 + t17 - t18;
+    let t19 = fma(p.m7, t16, t17) - t18;
     let t20 = p.m6 * p.c6y;
     let t21 = p.m7 * p.c7z;
     let t22 = t20 - t21;
     let t23 = p.m6 * p.c6x;
-    let t24 = p.m7 * (t13 - p.o7x - t12) - t23;
+    let t24 = fma(p.m7, t13 - p.o7x - t12, -t23);
     let t25 = t14 + t15;
     let t26 = -p.m5 - p.m6 - p.m7;
     let t27 = t21 - t20;
     let t28 = p.m5 * p.c5z;
     let t29 = p.m4 * p.c4y;
-    let t30 = t18 - t17 + p.m7 * t25;
+    let t30 = fma(p.m7, t25, t18 - t17);
     let t31 = p.m4 * p.c4x;
-    let t32 = t23 + p.m7 * (p.o7x + t12 - t13);
+    let t32 = fma(p.m7, p.o7x + t12 - t13, t23);
     let t33 = p.m5 + p.m6 + p.m7;
     let t34 = t13 - t12;
     let t35 = p.m3 * p.c3x;
     let t36 = p.g * p.m5 * p.c5x;
-    let t37 = p.g * t8 * t24 + p.g * t9 * t22 - t36;
-    let t38 = t6 * t37 + p.g * t7 * t19 + p.g * (p.o5x * t26 - t31);
+    let t37 = fma(p.g * t9, t22, p.g * t8 * t24) - t36;
+    let t38 = fma(p.g, fma(p.o5x, t26, -t31), fma(p.g * t7, t19, t6 * t37));
     let t39 = p.g * t9 * t32;
     let t40 = p.g * t8 * t22;
-    let t41 = t39 + t40 + p.g * (t28 + t29 + p.o5y * t33);
+    let t41 = fma(p.g, fma(p.o5y, t33, t28 + t29), t39 + t40);
     let t42 = p.g * t8 * t32;
     let t43 = p.g * t9 * t27;
     let t44 = t36 + t42 + t43;
     let t45 = t7 * t44;
     let t46 = p.g * t6 * t19;
-    let t47 = t45 + t46 + p.g * (p.m3 * p.c3y - p.m4 * p.c4z);
+    let t47 = fma(p.g, fma(-p.m4, p.c4z, p.m3 * p.c3y), t45 + t46);
     let t48 = p.g * t9 * t24;
     let t49 = p.g * t8 * t27;
-    let t50 = t48 + t49 + p.g * (p.o5y * t26 - t28 - t29);
+    let t50 = fma(p.g, fma(p.o5y, t26, -t28) - t29, t48 + t49);
     let t51 = t6 * t44;
     let t52 = p.g * t7 * t30;
-    let t53 = t51 + t52 + p.g * (t31 + p.o5x * t33);
+    let t53 = fma(p.g, fma(p.o5x, t33, t31), t51 + t52);
     let t54 = t4 * t53;
     let t55 = t5 * t50;
     let t56 = t42 + t43;
     let t57 = t48 + t49;
     [
         0.0,
-        t0
-            * (t2
-                * (t4 * t38 + t5 * t41
-                    + p.g * (p.o4x * (-p.m4 - p.m5 - p.m6 - p.m7) - t35)) + t3 * t47
-                - p.g * p.m2 * p.c2x)
-            + t1
-                * (t5 * t38 + t4 * t50
-                    + p.g
-                        * (p.o3y * (p.m3 + p.m4 + p.m5 + p.m6 + p.m7) + p.m2 * p.c2y
-                            - p.m3 * p.c3z)),
+        fma(
+            t1,
+            fma(
+                p.g,
+                fma(
+                    -p.m3,
+                    p.c3z,
+                    fma(p.m2, p.c2y, p.o3y * (p.m3 + p.m4 + p.m5 + p.m6 + p.m7)),
+                ),
+                fma(t4, t50, t5 * t38),
+            ),
+            t0
+                * fma(
+                    -p.g * p.m2,
+                    p.c2x,
+                    fma(
+                        t3,
+                        t47,
+                        t2
+                            * fma(
+                                p.g,
+                                fma(p.o4x, -p.m4 - p.m5 - p.m6 - p.m7, -t35),
+                                fma(t5, t41, t4 * t38),
+                            ),
+                    ),
+                ),
+        ),
         t1
-            * (t3 * (t54 + t55 + p.g * (t35 + p.o4x * (p.m4 + p.m5 + p.m6 + p.m7)))
-                + t2 * t47),
-        t0 * (t54 + t55) + t1 * t2 * (t5 * t53 + t4 * t41),
-        t1 * (t2 * t4 * (t45 + t46) + t3 * (t51 + t52))
-            + t0 * t5 * (t7 * t37 + p.g * t6 * t30),
-        t1 * (t2 * (t4 * t6 * (t39 + t40) + t5 * t56) + t3 * t7 * t57)
-            + t0 * (t4 * t56 + t5 * t6 * t57),
-        t1
-            * (t2
-                * (t4 * (p.g * p.m7 * t6 * t8 * t25 + p.g * p.m7 * t7 * t34)
-                    + p.g * p.m7 * t5 * t9 * t16)
-                + t3 * (p.g * p.m7 * t6 * t34 + p.g * p.m7 * t7 * t8 * t16))
-            + t0
-                * (t5 * (p.g * p.m7 * t6 * t8 * t16 + p.g * p.m7 * t7 * (t12 - t13))
-                    + p.g * p.m7 * t4 * t9 * t16),
+            * fma(
+                t2,
+                t47,
+                t3 * fma(p.g, fma(p.o4x, p.m4 + p.m5 + p.m6 + p.m7, t35), t54 + t55),
+            ),
+        fma(t1 * t2, fma(t4, t41, t5 * t53), t0 * (t54 + t55)),
+        fma(
+            t0 * t5,
+            fma(p.g * t6, t30, t7 * t37),
+            t1 * fma(t3, t51 + t52, t2 * t4 * (t45 + t46)),
+        ),
+        fma(
+            t0,
+            fma(t5 * t6, t57, t4 * t56),
+            t1 * fma(t3 * t7, t57, t2 * fma(t5, t56, t4 * t6 * (t39 + t40))),
+        ),
+        fma(
+            t0,
+            fma(
+                p.g * p.m7 * t4 * t9,
+                t16,
+                t5 * fma(p.g * p.m7 * t7, t12 - t13, p.g * p.m7 * t6 * t8 * t16),
+            ),
+            t1
+                * fma(
+                    t3,
+                    fma(p.g * p.m7 * t7 * t8, t16, p.g * p.m7 * t6 * t34),
+                    t2
+                        * fma(
+                            p.g * p.m7 * t5 * t9,
+                            t16,
+                            t4 * fma(p.g * p.m7 * t7, t34, p.g * p.m7 * t6 * t8 * t25),
+                        ),
+                ),
+        ),
     ]
 }
 /// C(q, q̇)·v, the product of `coriolis_matrix` with a vector (C q̇_d of a tracker's feedforward), without forming C.
@@ -1854,62 +2176,62 @@ pub fn coriolis_times(
     let t19 = -t2 * t15;
     let t20 = -t2;
     let t21 = -t1;
-    let t22 = t3 * t16 + t4 * t14;
-    let t23 = t3 * t14 - t4 * t16;
+    let t22 = fma(t4, t14, t3 * t16);
+    let t23 = fma(-t4, t16, t3 * t14);
     let t24 = -t17;
     let t25 = p.o3y * t17;
-    let t26 = t3 * t18 + t4 * t13;
-    let t27 = t3 * t13 - t4 * t18;
+    let t26 = fma(t4, t13, t3 * t18);
+    let t27 = fma(-t4, t18, t3 * t13);
     let t28 = -t19;
     let t29 = p.o3y * t19;
     let t30 = t3 * t20;
     let t31 = -t4 * t20;
     let t32 = -t21;
-    let t33 = p.o1z + p.o3y * t21;
-    let t34 = t5 * t22 + t6 * t24;
-    let t35 = t5 * t24 - t6 * t22;
+    let t33 = fma(p.o3y, t21, p.o1z);
+    let t34 = fma(t6, t24, t5 * t22);
+    let t35 = fma(-t6, t22, t5 * t24);
     let t36 = -t23;
-    let t37 = t25 + p.o4x * t22;
-    let t38 = t5 * t26 + t6 * t28;
-    let t39 = t5 * t28 - t6 * t26;
+    let t37 = fma(p.o4x, t22, t25);
+    let t38 = fma(t6, t28, t5 * t26);
+    let t39 = fma(-t6, t26, t5 * t28);
     let t40 = -t27;
-    let t41 = t29 + p.o4x * t26;
-    let t42 = t5 * t30 + t6 * t32;
-    let t43 = t5 * t32 - t6 * t30;
+    let t41 = fma(p.o4x, t26, t29);
+    let t42 = fma(t6, t32, t5 * t30);
+    let t43 = fma(-t6, t30, t5 * t32);
     let t44 = -t31;
-    let t45 = t33 + p.o4x * t30;
-    let t46 = t7 * t34 - t8 * t36;
-    let t47 = -t8 * t34 - t7 * t36;
-    let t48 = t37 + p.o5x * t34 + p.o5y * t35;
-    let t49 = t7 * t38 - t8 * t40;
-    let t50 = -t8 * t38 - t7 * t40;
-    let t51 = t41 + p.o5x * t38 + p.o5y * t39;
-    let t52 = t7 * t42 - t8 * t44;
-    let t53 = -t8 * t42 - t7 * t44;
-    let t54 = t45 + p.o5x * t42 + p.o5y * t43;
-    let t55 = t9 * t46 + t10 * t35;
-    let t56 = t9 * t35 - t10 * t46;
+    let t45 = fma(p.o4x, t30, t33);
+    let t46 = fma(-t8, t36, t7 * t34);
+    let t47 = fma(-t7, t36, -t8 * t34);
+    let t48 = fma(p.o5y, t35, fma(p.o5x, t34, t37));
+    let t49 = fma(-t8, t40, t7 * t38);
+    let t50 = fma(-t7, t40, -t8 * t38);
+    let t51 = fma(p.o5y, t39, fma(p.o5x, t38, t41));
+    let t52 = fma(-t8, t44, t7 * t42);
+    let t53 = fma(-t7, t44, -t8 * t42);
+    let t54 = fma(p.o5y, t43, fma(p.o5x, t42, t45));
+    let t55 = fma(t10, t35, t9 * t46);
+    let t56 = fma(-t10, t46, t9 * t35);
     let t57 = -t47;
-    let t58 = t9 * t49 + t10 * t39;
-    let t59 = t9 * t39 - t10 * t49;
+    let t58 = fma(t10, t39, t9 * t49);
+    let t59 = fma(-t10, t49, t9 * t39);
     let t60 = -t50;
-    let t61 = t9 * t52 + t10 * t43;
-    let t62 = t9 * t43 - t10 * t52;
+    let t61 = fma(t10, t43, t9 * t52);
+    let t62 = fma(-t10, t52, t9 * t43);
     let t63 = -t53;
-    let t64 = t11 * t55 + t12 * t57;
-    let t65 = t11 * t57 - t12 * t55;
+    let t64 = fma(t12, t57, t11 * t55);
+    let t65 = fma(-t12, t55, t11 * t57);
     let t66 = -t56;
-    let t67 = t48 + p.o7x * t55;
-    let t68 = t11 * t58 + t12 * t60;
-    let t69 = t11 * t60 - t12 * t58;
+    let t67 = fma(p.o7x, t55, t48);
+    let t68 = fma(t12, t60, t11 * t58);
+    let t69 = fma(-t12, t58, t11 * t60);
     let t70 = -t59;
-    let t71 = t51 + p.o7x * t58;
-    let t72 = t11 * t61 + t12 * t63;
-    let t73 = t11 * t63 - t12 * t61;
+    let t71 = fma(p.o7x, t58, t51);
+    let t72 = fma(t12, t63, t11 * t61);
+    let t73 = fma(-t12, t61, t11 * t63);
     let t74 = -t62;
-    let t75 = t54 + p.o7x * t61;
-    let t76 = p.c1x * t13 + p.c1y * t14;
-    let t77 = p.c1x * t15 + p.c1y * t13;
+    let t75 = fma(p.o7x, t61, t54);
+    let t76 = fma(p.c1y, t14, p.c1x * t13);
+    let t77 = fma(p.c1y, t13, p.c1x * t15);
     let t78 = -p.o1z * t13;
     let t79 = p.o1z * t14;
     let t80 = dq2 * t14;
@@ -1918,326 +2240,369 @@ pub fn coriolis_times(
     let t83 = dq2 * t79;
     let t84 = -dq1 * t13;
     let t85 = dq1 * t14;
-    let t86 = t13 * t80 - t14 * t81;
+    let t86 = fma(-t14, t81, t13 * t80);
     let t87 = -dq1 * t79;
     let t88 = dq1 * t78;
-    let t89 = t79 * t80 - t78 * t81 + t13 * t82 - t14 * t83;
-    let t90 = p.c2x * t16 + p.c2y * t17 + p.c2z * t14;
-    let t91 = p.c2x * t18 + p.c2y * t19 + p.c2z * t13;
-    let t92 = p.o1z + p.c2x * t20 + p.c2y * t21;
-    let t93 = p.i2xx * t16 + p.i2xy * t17 + p.i2xz * t14;
-    let t94 = p.i2xy * t16 + p.i2yy * t17 + p.i2yz * t14;
-    let t95 = p.i2xz * t16 + p.i2yz * t17 + p.i2zz * t14;
-    let t96 = p.i2xx * t18 + p.i2xy * t19 + p.i2xz * t13;
-    let t97 = p.i2xy * t18 + p.i2yy * t19 + p.i2yz * t13;
-    let t98 = t16 * t93 + t17 * t94 + t14 * t95;
-    let t99 = t18 * t93 + t19 * t94 + t13 * t95;
-    let t100 = t20 * t93 + t21 * t94;
-    let t101 = t18 * t96 + t19 * t97
-        + t13 * (p.i2xz * t18 + p.i2yz * t19 + p.i2zz * t13);
-    let t102 = t20 * t96 + t21 * t97;
-    let t103 = t20 * (p.i2xx * t20 + p.i2xy * t21) + t21 * (p.i2xy * t20 + p.i2yy * t21);
+    let t89 = fma(-t14, t83, fma(t13, t82, fma(-t78, t81, t79 * t80)));
+    let t90 = fma(p.c2z, t14, fma(p.c2y, t17, p.c2x * t16));
+    let t91 = fma(p.c2z, t13, fma(p.c2y, t19, p.c2x * t18));
+    let t92 = fma(p.c2y, t21, fma(p.c2x, t20, p.o1z));
+    let t93 = fma(p.i2xz, t14, fma(p.i2xy, t17, p.i2xx * t16));
+    let t94 = fma(p.i2yz, t14, fma(p.i2yy, t17, p.i2xy * t16));
+    let t95 = fma(p.i2zz, t14, fma(p.i2yz, t17, p.i2xz * t16));
+    let t96 = fma(p.i2xz, t13, fma(p.i2xy, t19, p.i2xx * t18));
+    let t97 = fma(p.i2yz, t13, fma(p.i2yy, t19, p.i2xy * t18));
+    let t98 = fma(t14, t95, fma(t17, t94, t16 * t93));
+    let t99 = fma(t13, t95, fma(t19, t94, t18 * t93));
+    let t100 = fma(t21, t94, t20 * t93);
+    let t101 = fma(
+        t13,
+        fma(p.i2zz, t13, fma(p.i2yz, t19, p.i2xz * t18)),
+        fma(t19, t97, t18 * t96),
+    );
+    let t102 = fma(t21, t97, t20 * t96);
+    let t103 = fma(
+        t21,
+        fma(p.i2yy, t21, p.i2xy * t20),
+        t20 * fma(p.i2xy, t21, p.i2xx * t20),
+    );
     let t104 = p.m2 * t90;
     let t105 = p.m2 * t91;
     let t106 = p.m2 * t92;
-    let t107 = p.m2 * (t90 * t90 + t91 * t91 + t92 * t92);
-    let t108 = t98 - t90 * t104 + t107;
-    let t109 = t99 - t91 * t104;
-    let t110 = t100 - t92 * t104;
-    let t111 = t101 + t107 - t91 * t105;
-    let t112 = t102 - t92 * t105;
-    let t113 = t103 + t107 - t92 * t106;
-    let t114 = t82 + t81 * t92 - dq1 * t91;
-    let t115 = t83 + dq1 * t90 - t80 * t92;
-    let t116 = t80 * t91 - t81 * t90;
+    let t107 = p.m2 * fma(t92, t92, fma(t91, t91, t90 * t90));
+    let t108 = fma(-t90, t104, t98) + t107;
+    let t109 = fma(-t91, t104, t99);
+    let t110 = fma(-t92, t104, t100);
+    let t111 = fma(-t91, t105, t101 + t107);
+    let t112 = fma(-t92, t105, t102);
+    let t113 = fma(-t92, t106, t103 + t107);
+    let t114 = fma(-dq1, t91, fma(t81, t92, t82));
+    let t115 = fma(-t80, t92, fma(dq1, t90, t83));
+    let t116 = fma(-t81, t90, t80 * t91);
     let t117 = t81 * t100;
     let t118 = dq1 * t99;
     let t119 = t80 * t102;
     let t120 = p.m2 * t114;
     let t121 = p.m2 * t115;
     let t122 = p.m2 * t116;
-    let t123 = p.m2 * (t90 * t114 + t91 * t115 + t92 * t116);
-    let t124 = t29 * t32 - t28 * t33;
-    let t125 = t24 * t33 - t25 * t32;
-    let t126 = t25 * t28 - t24 * t29;
-    let t127 = t80 + dq3 * t24;
-    let t128 = t81 + dq3 * t28;
-    let t129 = dq1 + dq3 * t32;
-    let t130 = t82 + dq3 * t124;
-    let t131 = t83 + dq3 * t125;
+    let t123 = p.m2 * fma(t92, t116, fma(t91, t115, t90 * t114));
+    let t124 = fma(-t28, t33, t29 * t32);
+    let t125 = fma(-t25, t32, t24 * t33);
+    let t126 = fma(-t24, t29, t25 * t28);
+    let t127 = fma(dq3, t24, t80);
+    let t128 = fma(dq3, t28, t81);
+    let t129 = fma(dq3, t32, dq1);
+    let t130 = fma(dq3, t124, t82);
+    let t131 = fma(dq3, t125, t83);
     let t132 = dq3 * t126;
-    let t133 = t32 * t128 - t28 * t129;
-    let t134 = t24 * t129 - t32 * t127;
-    let t135 = t28 * t127 - t24 * t128;
-    let t136 = t126 * t128 - t125 * t129 + t32 * t131 - t28 * t132;
-    let t137 = t124 * t129 - t126 * t127 + t24 * t132 - t32 * t130;
-    let t138 = t125 * t127 - t124 * t128 + t28 * t130 - t24 * t131;
-    let t139 = t25 + p.c3x * t22 + p.c3y * t23 + p.c3z * t24;
-    let t140 = t29 + p.c3x * t26 + p.c3y * t27 + p.c3z * t28;
-    let t141 = t33 + p.c3x * t30 + p.c3y * t31 + p.c3z * t32;
-    let t142 = p.i3xx * t22 + p.i3xy * t23 + p.i3xz * t24;
-    let t143 = p.i3xy * t22 + p.i3yy * t23 + p.i3yz * t24;
-    let t144 = p.i3xz * t22 + p.i3yz * t23 + p.i3zz * t24;
-    let t145 = p.i3xx * t26 + p.i3xy * t27 + p.i3xz * t28;
-    let t146 = p.i3xy * t26 + p.i3yy * t27 + p.i3yz * t28;
-    let t147 = p.i3xz * t26 + p.i3yz * t27 + p.i3zz * t28;
-    let t148 = t22 * t142 + t23 * t143 + t24 * t144;
-    let t149 = t26 * t142 + t27 * t143 + t28 * t144;
-    let t150 = t30 * t142 + t31 * t143 + t32 * t144;
-    let t151 = t26 * t145 + t27 * t146 + t28 * t147;
-    let t152 = t30 * t145 + t31 * t146 + t32 * t147;
-    let t153 = t30 * (p.i3xx * t30 + p.i3xy * t31 + p.i3xz * t32)
-        + t31 * (p.i3xy * t30 + p.i3yy * t31 + p.i3yz * t32)
-        + t32 * (p.i3xz * t30 + p.i3yz * t31 + p.i3zz * t32);
+    let t133 = fma(-t28, t129, t32 * t128);
+    let t134 = fma(-t32, t127, t24 * t129);
+    let t135 = fma(-t24, t128, t28 * t127);
+    let t136 = fma(-t28, t132, fma(t32, t131, fma(-t125, t129, t126 * t128)));
+    let t137 = fma(-t32, t130, fma(t24, t132, fma(-t126, t127, t124 * t129)));
+    let t138 = fma(-t24, t131, fma(t28, t130, fma(-t124, t128, t125 * t127)));
+    let t139 = fma(p.c3z, t24, fma(p.c3y, t23, fma(p.c3x, t22, t25)));
+    let t140 = fma(p.c3z, t28, fma(p.c3y, t27, fma(p.c3x, t26, t29)));
+    let t141 = fma(p.c3z, t32, fma(p.c3y, t31, fma(p.c3x, t30, t33)));
+    let t142 = fma(p.i3xz, t24, fma(p.i3xy, t23, p.i3xx * t22));
+    let t143 = fma(p.i3yz, t24, fma(p.i3yy, t23, p.i3xy * t22));
+    let t144 = fma(p.i3zz, t24, fma(p.i3yz, t23, p.i3xz * t22));
+    let t145 = fma(p.i3xz, t28, fma(p.i3xy, t27, p.i3xx * t26));
+    let t146 = fma(p.i3yz, t28, fma(p.i3yy, t27, p.i3xy * t26));
+    let t147 = fma(p.i3zz, t28, fma(p.i3yz, t27, p.i3xz * t26));
+    let t148 = fma(t24, t144, fma(t23, t143, t22 * t142));
+    let t149 = fma(t28, t144, fma(t27, t143, t26 * t142));
+    let t150 = fma(t32, t144, fma(t31, t143, t30 * t142));
+    let t151 = fma(t28, t147, fma(t27, t146, t26 * t145));
+    let t152 = fma(t32, t147, fma(t31, t146, t30 * t145));
+    let t153 = fma(
+        t32,
+        fma(p.i3zz, t32, fma(p.i3yz, t31, p.i3xz * t30)),
+        fma(
+            t31,
+            fma(p.i3yz, t32, fma(p.i3yy, t31, p.i3xy * t30)),
+            t30 * fma(p.i3xz, t32, fma(p.i3xy, t31, p.i3xx * t30)),
+        ),
+    );
     let t154 = p.m3 * t139;
     let t155 = p.m3 * t140;
     let t156 = p.m3 * t141;
-    let t157 = p.m3 * (t139 * t139 + t140 * t140 + t141 * t141);
-    let t158 = t148 - t139 * t154 + t157;
-    let t159 = t149 - t140 * t154;
-    let t160 = t150 - t141 * t154;
-    let t161 = t151 + t157 - t140 * t155;
-    let t162 = t152 - t141 * t155;
-    let t163 = t153 + t157 - t141 * t156;
-    let t164 = t130 + t128 * t141 - t129 * t140;
-    let t165 = t131 + t129 * t139 - t127 * t141;
-    let t166 = t132 + t127 * t140 - t128 * t139;
+    let t157 = p.m3 * fma(t141, t141, fma(t140, t140, t139 * t139));
+    let t158 = fma(-t139, t154, t148) + t157;
+    let t159 = fma(-t140, t154, t149);
+    let t160 = fma(-t141, t154, t150);
+    let t161 = fma(-t140, t155, t151 + t157);
+    let t162 = fma(-t141, t155, t152);
+    let t163 = fma(-t141, t156, t153 + t157);
+    let t164 = fma(-t129, t140, fma(t128, t141, t130));
+    let t165 = fma(-t127, t141, fma(t129, t139, t131));
+    let t166 = fma(-t128, t139, fma(t127, t140, t132));
     let t167 = t128 * t150;
     let t168 = t129 * t149;
     let t169 = t127 * t152;
     let t170 = p.m3 * t164;
     let t171 = p.m3 * t165;
     let t172 = p.m3 * t166;
-    let t173 = p.m3 * (t139 * t164 + t140 * t165 + t141 * t166);
-    let t174 = t41 * t44 - t40 * t45;
-    let t175 = t36 * t45 - t37 * t44;
-    let t176 = t37 * t40 - t36 * t41;
-    let t177 = t127 + dq4 * t36;
-    let t178 = t128 + dq4 * t40;
-    let t179 = t129 + dq4 * t44;
-    let t180 = t130 + dq4 * t174;
-    let t181 = t131 + dq4 * t175;
-    let t182 = t132 + dq4 * t176;
-    let t183 = t44 * t178 - t40 * t179;
-    let t184 = t36 * t179 - t44 * t177;
-    let t185 = t40 * t177 - t36 * t178;
-    let t186 = t176 * t178 - t175 * t179 + t44 * t181 - t40 * t182;
-    let t187 = t174 * t179 - t176 * t177 + t36 * t182 - t44 * t180;
-    let t188 = t175 * t177 - t174 * t178 + t40 * t180 - t36 * t181;
-    let t189 = t37 + p.c4x * t34 + p.c4y * t35 + p.c4z * t36;
-    let t190 = t41 + p.c4x * t38 + p.c4y * t39 + p.c4z * t40;
-    let t191 = t45 + p.c4x * t42 + p.c4y * t43 + p.c4z * t44;
-    let t192 = p.i4xx * t34 + p.i4xy * t35 + p.i4xz * t36;
-    let t193 = p.i4xy * t34 + p.i4yy * t35 + p.i4yz * t36;
-    let t194 = p.i4xz * t34 + p.i4yz * t35 + p.i4zz * t36;
-    let t195 = p.i4xx * t38 + p.i4xy * t39 + p.i4xz * t40;
-    let t196 = p.i4xy * t38 + p.i4yy * t39 + p.i4yz * t40;
-    let t197 = p.i4xz * t38 + p.i4yz * t39 + p.i4zz * t40;
-    let t198 = t34 * t192 + t35 * t193 + t36 * t194;
-    let t199 = t38 * t192 + t39 * t193 + t40 * t194;
-    let t200 = t42 * t192 + t43 * t193 + t44 * t194;
-    let t201 = t38 * t195 + t39 * t196 + t40 * t197;
-    let t202 = t42 * t195 + t43 * t196 + t44 * t197;
-    let t203 = t42 * (p.i4xx * t42 + p.i4xy * t43 + p.i4xz * t44)
-        + t43 * (p.i4xy * t42 + p.i4yy * t43 + p.i4yz * t44)
-        + t44 * (p.i4xz * t42 + p.i4yz * t43 + p.i4zz * t44);
+    let t173 = p.m3 * fma(t141, t166, fma(t140, t165, t139 * t164));
+    let t174 = fma(-t40, t45, t41 * t44);
+    let t175 = fma(-t37, t44, t36 * t45);
+    let t176 = fma(-t36, t41, t37 * t40);
+    let t177 = fma(dq4, t36, t127);
+    let t178 = fma(dq4, t40, t128);
+    let t179 = fma(dq4, t44, t129);
+    let t180 = fma(dq4, t174, t130);
+    let t181 = fma(dq4, t175, t131);
+    let t182 = fma(dq4, t176, t132);
+    let t183 = fma(-t40, t179, t44 * t178);
+    let t184 = fma(-t44, t177, t36 * t179);
+    let t185 = fma(-t36, t178, t40 * t177);
+    let t186 = fma(-t40, t182, fma(t44, t181, fma(-t175, t179, t176 * t178)));
+    let t187 = fma(-t44, t180, fma(t36, t182, fma(-t176, t177, t174 * t179)));
+    let t188 = fma(-t36, t181, fma(t40, t180, fma(-t174, t178, t175 * t177)));
+    let t189 = fma(p.c4z, t36, fma(p.c4y, t35, fma(p.c4x, t34, t37)));
+    let t190 = fma(p.c4z, t40, fma(p.c4y, t39, fma(p.c4x, t38, t41)));
+    let t191 = fma(p.c4z, t44, fma(p.c4y, t43, fma(p.c4x, t42, t45)));
+    let t192 = fma(p.i4xz, t36, fma(p.i4xy, t35, p.i4xx * t34));
+    let t193 = fma(p.i4yz, t36, fma(p.i4yy, t35, p.i4xy * t34));
+    let t194 = fma(p.i4zz, t36, fma(p.i4yz, t35, p.i4xz * t34));
+    let t195 = fma(p.i4xz, t40, fma(p.i4xy, t39, p.i4xx * t38));
+    let t196 = fma(p.i4yz, t40, fma(p.i4yy, t39, p.i4xy * t38));
+    let t197 = fma(p.i4zz, t40, fma(p.i4yz, t39, p.i4xz * t38));
+    let t198 = fma(t36, t194, fma(t35, t193, t34 * t192));
+    let t199 = fma(t40, t194, fma(t39, t193, t38 * t192));
+    let t200 = fma(t44, t194, fma(t43, t193, t42 * t192));
+    let t201 = fma(t40, t197, fma(t39, t196, t38 * t195));
+    let t202 = fma(t44, t197, fma(t43, t196, t42 * t195));
+    let t203 = fma(
+        t44,
+        fma(p.i4zz, t44, fma(p.i4yz, t43, p.i4xz * t42)),
+        fma(
+            t43,
+            fma(p.i4yz, t44, fma(p.i4yy, t43, p.i4xy * t42)),
+            t42 * fma(p.i4xz, t44, fma(p.i4xy, t43, p.i4xx * t42)),
+        ),
+    );
     let t204 = p.m4 * t189;
     let t205 = p.m4 * t190;
     let t206 = p.m4 * t191;
-    let t207 = p.m4 * (t189 * t189 + t190 * t190 + t191 * t191);
-    let t208 = t198 - t189 * t204 + t207;
-    let t209 = t199 - t190 * t204;
-    let t210 = t200 - t191 * t204;
-    let t211 = t201 + t207 - t190 * t205;
-    let t212 = t202 - t191 * t205;
-    let t213 = t203 + t207 - t191 * t206;
-    let t214 = t180 + t178 * t191 - t179 * t190;
-    let t215 = t181 + t179 * t189 - t177 * t191;
-    let t216 = t182 + t177 * t190 - t178 * t189;
+    let t207 = p.m4 * fma(t191, t191, fma(t190, t190, t189 * t189));
+    let t208 = fma(-t189, t204, t198) + t207;
+    let t209 = fma(-t190, t204, t199);
+    let t210 = fma(-t191, t204, t200);
+    let t211 = fma(-t190, t205, t201 + t207);
+    let t212 = fma(-t191, t205, t202);
+    let t213 = fma(-t191, t206, t203 + t207);
+    let t214 = fma(-t179, t190, fma(t178, t191, t180));
+    let t215 = fma(-t177, t191, fma(t179, t189, t181));
+    let t216 = fma(-t178, t189, fma(t177, t190, t182));
     let t217 = t178 * t200;
     let t218 = t179 * t199;
     let t219 = t177 * t202;
     let t220 = p.m4 * t214;
     let t221 = p.m4 * t215;
     let t222 = p.m4 * t216;
-    let t223 = p.m4 * (t189 * t214 + t190 * t215 + t191 * t216);
-    let t224 = t43 * t51 - t39 * t54;
-    let t225 = t35 * t54 - t43 * t48;
-    let t226 = t39 * t48 - t35 * t51;
-    let t227 = t177 + dq5 * t35;
-    let t228 = t178 + dq5 * t39;
-    let t229 = t179 + dq5 * t43;
-    let t230 = t180 + dq5 * t224;
-    let t231 = t181 + dq5 * t225;
-    let t232 = t182 + dq5 * t226;
-    let t233 = t43 * t228 - t39 * t229;
-    let t234 = t35 * t229 - t43 * t227;
-    let t235 = t39 * t227 - t35 * t228;
-    let t236 = t226 * t228 - t225 * t229 + t43 * t231 - t39 * t232;
-    let t237 = t224 * t229 - t226 * t227 + t35 * t232 - t43 * t230;
-    let t238 = t225 * t227 - t224 * t228 + t39 * t230 - t35 * t231;
-    let t239 = t48 + p.c5x * t46 + p.c5y * t47 + p.c5z * t35;
-    let t240 = t51 + p.c5x * t49 + p.c5y * t50 + p.c5z * t39;
-    let t241 = t54 + p.c5x * t52 + p.c5y * t53 + p.c5z * t43;
-    let t242 = p.i5xx * t46 + p.i5xy * t47 + p.i5xz * t35;
-    let t243 = p.i5xy * t46 + p.i5yy * t47 + p.i5yz * t35;
-    let t244 = p.i5xz * t46 + p.i5yz * t47 + p.i5zz * t35;
-    let t245 = p.i5xx * t49 + p.i5xy * t50 + p.i5xz * t39;
-    let t246 = p.i5xy * t49 + p.i5yy * t50 + p.i5yz * t39;
-    let t247 = p.i5xz * t49 + p.i5yz * t50 + p.i5zz * t39;
-    let t248 = t46 * t242 + t47 * t243 + t35 * t244;
-    let t249 = t49 * t242 + t50 * t243 + t39 * t244;
-    let t250 = t52 * t242 + t53 * t243 + t43 * t244;
-    let t251 = t49 * t245 + t50 * t246 + t39 * t247;
-    let t252 = t52 * t245 + t53 * t246 + t43 * t247;
-    let t253 = t52 * (p.i5xx * t52 + p.i5xy * t53 + p.i5xz * t43)
-        + t53 * (p.i5xy * t52 + p.i5yy * t53 + p.i5yz * t43)
-        + t43 * (p.i5xz * t52 + p.i5yz * t53 + p.i5zz * t43);
+    let t223 = p.m4 * fma(t191, t216, fma(t190, t215, t189 * t214));
+    let t224 = fma(-t39, t54, t43 * t51);
+    let t225 = fma(-t43, t48, t35 * t54);
+    let t226 = fma(-t35, t51, t39 * t48);
+    let t227 = fma(dq5, t35, t177);
+    let t228 = fma(dq5, t39, t178);
+    let t229 = fma(dq5, t43, t179);
+    let t230 = fma(dq5, t224, t180);
+    let t231 = fma(dq5, t225, t181);
+    let t232 = fma(dq5, t226, t182);
+    let t233 = fma(-t39, t229, t43 * t228);
+    let t234 = fma(-t43, t227, t35 * t229);
+    let t235 = fma(-t35, t228, t39 * t227);
+    let t236 = fma(-t39, t232, fma(t43, t231, fma(-t225, t229, t226 * t228)));
+    let t237 = fma(-t43, t230, fma(t35, t232, fma(-t226, t227, t224 * t229)));
+    let t238 = fma(-t35, t231, fma(t39, t230, fma(-t224, t228, t225 * t227)));
+    let t239 = fma(p.c5z, t35, fma(p.c5y, t47, fma(p.c5x, t46, t48)));
+    let t240 = fma(p.c5z, t39, fma(p.c5y, t50, fma(p.c5x, t49, t51)));
+    let t241 = fma(p.c5z, t43, fma(p.c5y, t53, fma(p.c5x, t52, t54)));
+    let t242 = fma(p.i5xz, t35, fma(p.i5xy, t47, p.i5xx * t46));
+    let t243 = fma(p.i5yz, t35, fma(p.i5yy, t47, p.i5xy * t46));
+    let t244 = fma(p.i5zz, t35, fma(p.i5yz, t47, p.i5xz * t46));
+    let t245 = fma(p.i5xz, t39, fma(p.i5xy, t50, p.i5xx * t49));
+    let t246 = fma(p.i5yz, t39, fma(p.i5yy, t50, p.i5xy * t49));
+    let t247 = fma(p.i5zz, t39, fma(p.i5yz, t50, p.i5xz * t49));
+    let t248 = fma(t35, t244, fma(t47, t243, t46 * t242));
+    let t249 = fma(t39, t244, fma(t50, t243, t49 * t242));
+    let t250 = fma(t43, t244, fma(t53, t243, t52 * t242));
+    let t251 = fma(t39, t247, fma(t50, t246, t49 * t245));
+    let t252 = fma(t43, t247, fma(t53, t246, t52 * t245));
+    let t253 = fma(
+        t43,
+        fma(p.i5zz, t43, fma(p.i5yz, t53, p.i5xz * t52)),
+        fma(
+            t53,
+            fma(p.i5yz, t43, fma(p.i5yy, t53, p.i5xy * t52)),
+            t52 * fma(p.i5xz, t43, fma(p.i5xy, t53, p.i5xx * t52)),
+        ),
+    );
     let t254 = p.m5 * t239;
     let t255 = p.m5 * t240;
     let t256 = p.m5 * t241;
-    let t257 = p.m5 * (t239 * t239 + t240 * t240 + t241 * t241);
-    let t258 = t248 - t239 * t254 + t257;
-    let t259 = t249 - t240 * t254;
-    let t260 = t250 - t241 * t254;
-    let t261 = t251 + t257 - t240 * t255;
-    let t262 = t252 - t241 * t255;
-    let t263 = t253 + t257 - t241 * t256;
-    let t264 = t230 + t228 * t241 - t229 * t240;
-    let t265 = t231 + t229 * t239 - t227 * t241;
-    let t266 = t232 + t227 * t240 - t228 * t239;
+    let t257 = p.m5 * fma(t241, t241, fma(t240, t240, t239 * t239));
+    let t258 = fma(-t239, t254, t248) + t257;
+    let t259 = fma(-t240, t254, t249);
+    let t260 = fma(-t241, t254, t250);
+    let t261 = fma(-t240, t255, t251 + t257);
+    let t262 = fma(-t241, t255, t252);
+    let t263 = fma(-t241, t256, t253 + t257);
+    let t264 = fma(-t229, t240, fma(t228, t241, t230));
+    let t265 = fma(-t227, t241, fma(t229, t239, t231));
+    let t266 = fma(-t228, t239, fma(t227, t240, t232));
     let t267 = t228 * t250;
     let t268 = t229 * t249;
     let t269 = t227 * t252;
     let t270 = p.m5 * t264;
     let t271 = p.m5 * t265;
     let t272 = p.m5 * t266;
-    let t273 = p.m5 * (t239 * t264 + t240 * t265 + t241 * t266);
-    let t274 = t51 * t63 - t54 * t60;
-    let t275 = t54 * t57 - t48 * t63;
-    let t276 = t48 * t60 - t51 * t57;
-    let t277 = t227 + dq6 * t57;
-    let t278 = t228 + dq6 * t60;
-    let t279 = t229 + dq6 * t63;
-    let t280 = t230 + dq6 * t274;
-    let t281 = t231 + dq6 * t275;
-    let t282 = t232 + dq6 * t276;
-    let t283 = t63 * t278 - t60 * t279;
-    let t284 = t57 * t279 - t63 * t277;
-    let t285 = t60 * t277 - t57 * t278;
-    let t286 = t276 * t278 - t275 * t279 + t63 * t281 - t60 * t282;
-    let t287 = t274 * t279 - t276 * t277 + t57 * t282 - t63 * t280;
-    let t288 = t275 * t277 - t274 * t278 + t60 * t280 - t57 * t281;
-    let t289 = t48 + p.c6x * t55 + p.c6y * t56 + p.c6z * t57;
-    let t290 = t51 + p.c6x * t58 + p.c6y * t59 + p.c6z * t60;
-    let t291 = t54 + p.c6x * t61 + p.c6y * t62 + p.c6z * t63;
-    let t292 = p.i6xx * t55 + p.i6xy * t56 + p.i6xz * t57;
-    let t293 = p.i6xy * t55 + p.i6yy * t56 + p.i6yz * t57;
-    let t294 = p.i6xz * t55 + p.i6yz * t56 + p.i6zz * t57;
-    let t295 = p.i6xx * t58 + p.i6xy * t59 + p.i6xz * t60;
-    let t296 = p.i6xy * t58 + p.i6yy * t59 + p.i6yz * t60;
-    let t297 = p.i6xz * t58 + p.i6yz * t59 + p.i6zz * t60;
-    let t298 = t55 * t292 + t56 * t293 + t57 * t294;
-    let t299 = t58 * t292 + t59 * t293 + t60 * t294;
-    let t300 = t61 * t292 + t62 * t293 + t63 * t294;
-    let t301 = t58 * t295 + t59 * t296 + t60 * t297;
-    let t302 = t61 * t295 + t62 * t296 + t63 * t297;
-    let t303 = t61 * (p.i6xx * t61 + p.i6xy * t62 + p.i6xz * t63)
-        + t62 * (p.i6xy * t61 + p.i6yy * t62 + p.i6yz * t63)
-        + t63 * (p.i6xz * t61 + p.i6yz * t62 + p.i6zz * t63);
+    let t273 = p.m5 * fma(t241, t266, fma(t240, t265, t239 * t264));
+    let t274 = fma(-t54, t60, t51 * t63);
+    let t275 = fma(-t48, t63, t54 * t57);
+    let t276 = fma(-t51, t57, t48 * t60);
+    let t277 = fma(dq6, t57, t227);
+    let t278 = fma(dq6, t60, t228);
+    let t279 = fma(dq6, t63, t229);
+    let t280 = fma(dq6, t274, t230);
+    let t281 = fma(dq6, t275, t231);
+    let t282 = fma(dq6, t276, t232);
+    let t283 = fma(-t60, t279, t63 * t278);
+    let t284 = fma(-t63, t277, t57 * t279);
+    let t285 = fma(-t57, t278, t60 * t277);
+    let t286 = fma(-t60, t282, fma(t63, t281, fma(-t275, t279, t276 * t278)));
+    let t287 = fma(-t63, t280, fma(t57, t282, fma(-t276, t277, t274 * t279)));
+    let t288 = fma(-t57, t281, fma(t60, t280, fma(-t274, t278, t275 * t277)));
+    let t289 = fma(p.c6z, t57, fma(p.c6y, t56, fma(p.c6x, t55, t48)));
+    let t290 = fma(p.c6z, t60, fma(p.c6y, t59, fma(p.c6x, t58, t51)));
+    let t291 = fma(p.c6z, t63, fma(p.c6y, t62, fma(p.c6x, t61, t54)));
+    let t292 = fma(p.i6xz, t57, fma(p.i6xy, t56, p.i6xx * t55));
+    let t293 = fma(p.i6yz, t57, fma(p.i6yy, t56, p.i6xy * t55));
+    let t294 = fma(p.i6zz, t57, fma(p.i6yz, t56, p.i6xz * t55));
+    let t295 = fma(p.i6xz, t60, fma(p.i6xy, t59, p.i6xx * t58));
+    let t296 = fma(p.i6yz, t60, fma(p.i6yy, t59, p.i6xy * t58));
+    let t297 = fma(p.i6zz, t60, fma(p.i6yz, t59, p.i6xz * t58));
+    let t298 = fma(t57, t294, fma(t56, t293, t55 * t292));
+    let t299 = fma(t60, t294, fma(t59, t293, t58 * t292));
+    let t300 = fma(t63, t294, fma(t62, t293, t61 * t292));
+    let t301 = fma(t60, t297, fma(t59, t296, t58 * t295));
+    let t302 = fma(t63, t297, fma(t62, t296, t61 * t295));
+    let t303 = fma(
+        t63,
+        fma(p.i6zz, t63, fma(p.i6yz, t62, p.i6xz * t61)),
+        fma(
+            t62,
+            fma(p.i6yz, t63, fma(p.i6yy, t62, p.i6xy * t61)),
+            t61 * fma(p.i6xz, t63, fma(p.i6xy, t62, p.i6xx * t61)),
+        ),
+    );
     let t304 = p.m6 * t289;
     let t305 = p.m6 * t290;
     let t306 = p.m6 * t291;
-    let t307 = p.m6 * (t289 * t289 + t290 * t290 + t291 * t291);
-    let t308 = t298 - t289 * t304 + t307;
-    let t309 = t299 - t290 * t304;
-    let t310 = t300 - t291 * t304;
-    let t311 = t301 + t307 - t290 * t305;
-    let t312 = t302 - t291 * t305;
-    let t313 = t303 + t307 - t291 * t306;
-    let t314 = t280 + t278 * t291 - t279 * t290;
-    let t315 = t281 + t279 * t289 - t277 * t291;
-    let t316 = t282 + t277 * t290 - t278 * t289;
+    let t307 = p.m6 * fma(t291, t291, fma(t290, t290, t289 * t289));
+    let t308 = fma(-t289, t304, t298) + t307;
+    let t309 = fma(-t290, t304, t299);
+    let t310 = fma(-t291, t304, t300);
+    let t311 = fma(-t290, t305, t301 + t307);
+    let t312 = fma(-t291, t305, t302);
+    let t313 = fma(-t291, t306, t303 + t307);
+    let t314 = fma(-t279, t290, fma(t278, t291, t280));
+    let t315 = fma(-t277, t291, fma(t279, t289, t281));
+    let t316 = fma(-t278, t289, fma(t277, t290, t282));
     let t317 = t278 * t300;
     let t318 = t279 * t299;
     let t319 = t277 * t302;
     let t320 = p.m6 * t314;
     let t321 = p.m6 * t315;
     let t322 = p.m6 * t316;
-    let t323 = p.m6 * (t289 * t314 + t290 * t315 + t291 * t316);
-    let t324 = t71 * t74 - t70 * t75;
-    let t325 = t66 * t75 - t67 * t74;
-    let t326 = t67 * t70 - t66 * t71;
-    let t327 = t277 + dq7 * t66;
-    let t328 = t278 + dq7 * t70;
-    let t329 = t279 + dq7 * t74;
-    let t330 = t280 + dq7 * t324;
-    let t331 = t281 + dq7 * t325;
-    let t332 = t282 + dq7 * t326;
-    let t333 = t74 * t328 - t70 * t329;
-    let t334 = t66 * t329 - t74 * t327;
-    let t335 = t70 * t327 - t66 * t328;
-    let t336 = t326 * t328 - t325 * t329 + t74 * t331 - t70 * t332;
-    let t337 = t324 * t329 - t326 * t327 + t66 * t332 - t74 * t330;
-    let t338 = t325 * t327 - t324 * t328 + t70 * t330 - t66 * t331;
-    let t339 = t67 + p.c7x * t64 + p.c7y * t65 + p.c7z * t66;
-    let t340 = t71 + p.c7x * t68 + p.c7y * t69 + p.c7z * t70;
-    let t341 = t75 + p.c7x * t72 + p.c7y * t73 + p.c7z * t74;
-    let t342 = p.i7xx * t64 + p.i7xy * t65 + p.i7xz * t66;
-    let t343 = p.i7xy * t64 + p.i7yy * t65 + p.i7yz * t66;
-    let t344 = p.i7xz * t64 + p.i7yz * t65 + p.i7zz * t66;
-    let t345 = p.i7xx * t68 + p.i7xy * t69 + p.i7xz * t70;
-    let t346 = p.i7xy * t68 + p.i7yy * t69 + p.i7yz * t70;
-    let t347 = p.i7xz * t68 + p.i7yz * t69 + p.i7zz * t70;
-    let t348 = t64 * t342 + t65 * t343 + t66 * t344;
-    let t349 = t68 * t342 + t69 * t343 + t70 * t344;
-    let t350 = t72 * t342 + t73 * t343 + t74 * t344;
-    let t351 = t68 * t345 + t69 * t346 + t70 * t347;
-    let t352 = t72 * t345 + t73 * t346 + t74 * t347;
-    let t353 = t72 * (p.i7xx * t72 + p.i7xy * t73 + p.i7xz * t74)
-        + t73 * (p.i7xy * t72 + p.i7yy * t73 + p.i7yz * t74)
-        + t74 * (p.i7xz * t72 + p.i7yz * t73 + p.i7zz * t74);
+    let t323 = p.m6 * fma(t291, t316, fma(t290, t315, t289 * t314));
+    let t324 = fma(-t70, t75, t71 * t74);
+    let t325 = fma(-t67, t74, t66 * t75);
+    let t326 = fma(-t66, t71, t67 * t70);
+    let t327 = fma(dq7, t66, t277);
+    let t328 = fma(dq7, t70, t278);
+    let t329 = fma(dq7, t74, t279);
+    let t330 = fma(dq7, t324, t280);
+    let t331 = fma(dq7, t325, t281);
+    let t332 = fma(dq7, t326, t282);
+    let t333 = fma(-t70, t329, t74 * t328);
+    let t334 = fma(-t74, t327, t66 * t329);
+    let t335 = fma(-t66, t328, t70 * t327);
+    let t336 = fma(-t70, t332, fma(t74, t331, fma(-t325, t329, t326 * t328)));
+    let t337 = fma(-t74, t330, fma(t66, t332, fma(-t326, t327, t324 * t329)));
+    let t338 = fma(-t66, t331, fma(t70, t330, fma(-t324, t328, t325 * t327)));
+    let t339 = fma(p.c7z, t66, fma(p.c7y, t65, fma(p.c7x, t64, t67)));
+    let t340 = fma(p.c7z, t70, fma(p.c7y, t69, fma(p.c7x, t68, t71)));
+    let t341 = fma(p.c7z, t74, fma(p.c7y, t73, fma(p.c7x, t72, t75)));
+    let t342 = fma(p.i7xz, t66, fma(p.i7xy, t65, p.i7xx * t64));
+    let t343 = fma(p.i7yz, t66, fma(p.i7yy, t65, p.i7xy * t64));
+    let t344 = fma(p.i7zz, t66, fma(p.i7yz, t65, p.i7xz * t64));
+    let t345 = fma(p.i7xz, t70, fma(p.i7xy, t69, p.i7xx * t68));
+    let t346 = fma(p.i7yz, t70, fma(p.i7yy, t69, p.i7xy * t68));
+    let t347 = fma(p.i7zz, t70, fma(p.i7yz, t69, p.i7xz * t68));
+    let t348 = fma(t66, t344, fma(t65, t343, t64 * t342));
+    let t349 = fma(t70, t344, fma(t69, t343, t68 * t342));
+    let t350 = fma(t74, t344, fma(t73, t343, t72 * t342));
+    let t351 = fma(t70, t347, fma(t69, t346, t68 * t345));
+    let t352 = fma(t74, t347, fma(t73, t346, t72 * t345));
+    let t353 = fma(
+        t74,
+        fma(p.i7zz, t74, fma(p.i7yz, t73, p.i7xz * t72)),
+        fma(
+            t73,
+            fma(p.i7yz, t74, fma(p.i7yy, t73, p.i7xy * t72)),
+            t72 * fma(p.i7xz, t74, fma(p.i7xy, t73, p.i7xx * t72)),
+        ),
+    );
     let t354 = p.m7 * t339;
     let t355 = p.m7 * t340;
     let t356 = p.m7 * t341;
-    let t357 = p.m7 * (t339 * t339 + t340 * t340 + t341 * t341);
-    let t358 = t348 - t339 * t354 + t357;
-    let t359 = t349 - t340 * t354;
-    let t360 = t350 - t341 * t354;
-    let t361 = t351 + t357 - t340 * t355;
-    let t362 = t352 - t341 * t355;
-    let t363 = t353 + t357 - t341 * t356;
-    let t364 = t330 + t328 * t341 - t329 * t340;
-    let t365 = t331 + t329 * t339 - t327 * t341;
-    let t366 = t332 + t327 * t340 - t328 * t339;
+    let t357 = p.m7 * fma(t341, t341, fma(t340, t340, t339 * t339));
+    let t358 = fma(-t339, t354, t348) + t357;
+    let t359 = fma(-t340, t354, t349);
+    let t360 = fma(-t341, t354, t350);
+    let t361 = fma(-t340, t355, t351 + t357);
+    let t362 = fma(-t341, t355, t352);
+    let t363 = fma(-t341, t356, t353 + t357);
+    let t364 = fma(-t329, t340, fma(t328, t341, t330));
+    let t365 = fma(-t327, t341, fma(t329, t339, t331));
+    let t366 = fma(-t328, t339, fma(t327, t340, t332));
     let t367 = t328 * t350;
     let t368 = t329 * t349;
     let t369 = t327 * t352;
     let t370 = p.m7 * t364;
     let t371 = p.m7 * t365;
     let t372 = p.m7 * t366;
-    let t373 = p.m7 * (t339 * t364 + t340 * t365 + t341 * t366);
-    let t374 = 2.0 * t367 - 2.0 * t368 + 2.0 * t373 - 2.0 * t339 * t370;
-    let t375 = t329 * t348 - t327 * t350 + t328 * t352 - t329 * t351 - t340 * t370
-        - t339 * t371;
-    let t376 = t327 * t349 - t328 * t348 + t328 * t353 - t329 * t352 - t341 * t370
-        - t339 * t372;
-    let t377 = 2.0 * t368 - 2.0 * t369 + 2.0 * t373 - 2.0 * t340 * t371;
-    let t378 = t327 * t351 - t328 * t349 + t329 * t350 - t327 * t353 - t341 * t371
-        - t340 * t372;
-    let t379 = 2.0 * t369 - 2.0 * t367 + 2.0 * t373 - 2.0 * t341 * t372;
-    let t380 = t327 * t358 + t328 * t359 + t329 * t360 + t332 * t355 - t331 * t356;
-    let t381 = t327 * t359 + t328 * t361 + t329 * t362 + t330 * t356 - t332 * t354;
-    let t382 = t327 * t360 + t328 * t362 + t329 * t363 + t331 * t354 - t330 * t355;
-    let t383 = p.m7 * t330 - t329 * t355 + t328 * t356;
-    let t384 = p.m7 * t331 - t327 * t356 + t329 * t354;
-    let t385 = p.m7 * t332 - t328 * t354 + t327 * t355;
-    let t386 = t66 * t358 + t70 * t359 + t74 * t360 + t326 * t355 - t325 * t356;
-    let t387 = t66 * t359 + t70 * t361 + t74 * t362 + t324 * t356 - t326 * t354;
-    let t388 = t66 * t360 + t70 * t362 + t74 * t363 + t325 * t354 - t324 * t355;
-    let t389 = p.m7 * t324 - t74 * t355 + t70 * t356;
-    let t390 = p.m7 * t325 - t66 * t356 + t74 * t354;
-    let t391 = p.m7 * t326 - t70 * t354 + t66 * t355;
+    let t373 = p.m7 * fma(t341, t366, fma(t340, t365, t339 * t364));
+    let t374 = fma(-2.0 * t339, t370, fma(2.0, t373, fma(-2.0, t368, 2.0 * t367)));
+    let t0_f = fma(-t329, t351, fma(t328, t352, fma(-t327, t350, t329 * t348)));
+    let t375 = fma(-t339, t371, fma(-t340, t370, t0_f));
+    let t1_f = fma(-t329, t352, fma(t328, t353, fma(-t328, t348, t327 * t349)));
+    let t376 = fma(-t339, t372, fma(-t341, t370, t1_f));
+    let t377 = fma(-2.0 * t340, t371, fma(2.0, t373, fma(-2.0, t369, 2.0 * t368)));
+    let t2_f = fma(-t327, t353, fma(t329, t350, fma(-t328, t349, t327 * t351)));
+    let t378 = fma(-t340, t372, fma(-t341, t371, t2_f));
+    let t379 = fma(-2.0 * t341, t372, fma(2.0, t373, fma(-2.0, t367, 2.0 * t369)));
+    let t3_f = fma(t332, t355, fma(t329, t360, fma(t328, t359, t327 * t358)));
+    let t380 = fma(-t331, t356, t3_f);
+    let t4_f = fma(t330, t356, fma(t329, t362, fma(t328, t361, t327 * t359)));
+    let t381 = fma(-t332, t354, t4_f);
+    let t5_f = fma(t331, t354, fma(t329, t363, fma(t328, t362, t327 * t360)));
+    let t382 = fma(-t330, t355, t5_f);
+    let t383 = fma(t328, t356, fma(-t329, t355, p.m7 * t330));
+    let t384 = fma(t329, t354, fma(-t327, t356, p.m7 * t331));
+    let t385 = fma(t327, t355, fma(-t328, t354, p.m7 * t332));
+    let t6_f = fma(t326, t355, fma(t74, t360, fma(t70, t359, t66 * t358)));
+    let t386 = fma(-t325, t356, t6_f);
+    let t7_f = fma(t324, t356, fma(t74, t362, fma(t70, t361, t66 * t359)));
+    let t387 = fma(-t326, t354, t7_f);
+    let t8_f = fma(t325, t354, fma(t74, t363, fma(t70, t362, t66 * t360)));
+    let t388 = fma(-t324, t355, t8_f);
+    let t389 = fma(t70, t356, fma(-t74, t355, p.m7 * t324));
+    let t390 = fma(t74, t354, fma(-t66, t356, p.m7 * t325));
+    let t391 = fma(t66, t355, fma(-t70, t354, p.m7 * t326));
     let t392 = t66 * t374;
     let t393 = t70 * t375;
     let t394 = t74 * t376;
@@ -2277,30 +2642,39 @@ pub fn coriolis_times(
     let t428 = t66 * t385;
     let t429 = t66 * t384;
     let t430 = t70 * t383;
-    let t431 = t333 * t358 + t334 * t359 + t335 * t360 + t338 * t355 - t337 * t356
-        + 0.5 * t392 + 0.5 * t393 + 0.5 * t394 + 0.5 * t401 - 0.5 * t402 + 0.5 * t413
-        - 0.5 * t414 + 0.5 * t419 - 0.5 * t420;
-    let t432 = t333 * t359 + t334 * t361 + t335 * t362 + t336 * t356 - t338 * t354
-        + 0.5 * t395 + 0.5 * t396 + 0.5 * t397 + 0.5 * t403 - 0.5 * t404 + 0.5 * t415
-        - 0.5 * t416 + 0.5 * t421 - 0.5 * t422;
-    let t433 = t333 * t360 + t334 * t362 + t335 * t363 + t337 * t354 - t336 * t355
-        + 0.5 * t398 + 0.5 * t399 + 0.5 * t400 + 0.5 * t405 - 0.5 * t406 + 0.5 * t417
-        - 0.5 * t418 + 0.5 * t423 - 0.5 * t424;
-    let t434 = p.m7 * t336 - t335 * t355 + t334 * t356 - 0.5 * t407 + 0.5 * t408
-        + 0.5 * t425 - 0.5 * t426;
-    let t435 = p.m7 * t337 - t333 * t356 + t335 * t354 - 0.5 * t409 + 0.5 * t410
-        + 0.5 * t427 - 0.5 * t428;
-    let t436 = p.m7 * t338 - t334 * t354 + t333 * t355 - 0.5 * t411 + 0.5 * t412
-        + 0.5 * t429 - 0.5 * t430;
-    let t437 = 0.5 * t392 + 0.5 * t393 + 0.5 * t394 + 0.5 * t401 - 0.5 * t402
-        - 0.5 * t413 + 0.5 * t414 - 0.5 * t419 + 0.5 * t420;
-    let t438 = 0.5 * t395 + 0.5 * t396 + 0.5 * t397 + 0.5 * t403 - 0.5 * t404
-        - 0.5 * t415 + 0.5 * t416 - 0.5 * t421 + 0.5 * t422;
-    let t439 = 0.5 * t398 + 0.5 * t399 + 0.5 * t400 + 0.5 * t405 - 0.5 * t406
-        - 0.5 * t417 + 0.5 * t418 - 0.5 * t423 + 0.5 * t424;
-    let t440 = 0.5 * t408 - 0.5 * t407 - 0.5 * t425 + 0.5 * t426;
-    let t441 = 0.5 * t410 - 0.5 * t409 - 0.5 * t427 + 0.5 * t428;
-    let t442 = 0.5 * t412 - 0.5 * t411 - 0.5 * t429 + 0.5 * t430;
+    let t9_f = fma(t338, t355, fma(t335, t360, fma(t334, t359, t333 * t358)));
+    let t10_f = fma(0.5, t393, fma(0.5, t392, fma(-t337, t356, t9_f)));
+    let t11_f = fma(-0.5, t402, fma(0.5, t401, fma(0.5, t394, t10_f)));
+    let t12_f = fma(0.5, t419, fma(-0.5, t414, fma(0.5, t413, t11_f)));
+    let t431 = fma(-0.5, t420, t12_f);
+    let t13_f = fma(t336, t356, fma(t335, t362, fma(t334, t361, t333 * t359)));
+    let t14_f = fma(0.5, t396, fma(0.5, t395, fma(-t338, t354, t13_f)));
+    let t15_f = fma(-0.5, t404, fma(0.5, t403, fma(0.5, t397, t14_f)));
+    let t16_f = fma(0.5, t421, fma(-0.5, t416, fma(0.5, t415, t15_f)));
+    let t432 = fma(-0.5, t422, t16_f);
+    let t17_f = fma(t337, t354, fma(t335, t363, fma(t334, t362, t333 * t360)));
+    let t18_f = fma(0.5, t399, fma(0.5, t398, fma(-t336, t355, t17_f)));
+    let t19_f = fma(-0.5, t406, fma(0.5, t405, fma(0.5, t400, t18_f)));
+    let t20_f = fma(0.5, t423, fma(-0.5, t418, fma(0.5, t417, t19_f)));
+    let t433 = fma(-0.5, t424, t20_f);
+    let t21_f = fma(-0.5, t407, fma(t334, t356, fma(-t335, t355, p.m7 * t336)));
+    let t434 = fma(-0.5, t426, fma(0.5, t425, fma(0.5, t408, t21_f)));
+    let t22_f = fma(-0.5, t409, fma(t335, t354, fma(-t333, t356, p.m7 * t337)));
+    let t435 = fma(-0.5, t428, fma(0.5, t427, fma(0.5, t410, t22_f)));
+    let t23_f = fma(-0.5, t411, fma(t333, t355, fma(-t334, t354, p.m7 * t338)));
+    let t436 = fma(-0.5, t430, fma(0.5, t429, fma(0.5, t412, t23_f)));
+    let t24_f = fma(0.5, t401, fma(0.5, t394, fma(0.5, t393, 0.5 * t392)));
+    let t25_f = fma(0.5, t414, fma(-0.5, t413, fma(-0.5, t402, t24_f)));
+    let t437 = fma(0.5, t420, fma(-0.5, t419, t25_f));
+    let t26_f = fma(0.5, t403, fma(0.5, t397, fma(0.5, t396, 0.5 * t395)));
+    let t27_f = fma(0.5, t416, fma(-0.5, t415, fma(-0.5, t404, t26_f)));
+    let t438 = fma(0.5, t422, fma(-0.5, t421, t27_f));
+    let t28_f = fma(0.5, t405, fma(0.5, t400, fma(0.5, t399, 0.5 * t398)));
+    let t29_f = fma(0.5, t418, fma(-0.5, t417, fma(-0.5, t406, t28_f)));
+    let t439 = fma(0.5, t424, fma(-0.5, t423, t29_f));
+    let t440 = fma(0.5, t426, fma(-0.5, t425, fma(-0.5, t407, 0.5 * t408)));
+    let t441 = fma(0.5, t428, fma(-0.5, t427, fma(-0.5, t409, 0.5 * t410)));
+    let t442 = fma(0.5, t430, fma(-0.5, t429, fma(-0.5, t411, 0.5 * t412)));
     let t443 = p.m6 + p.m7;
     let t444 = t304 + t354;
     let t445 = t305 + t355;
@@ -2314,30 +2688,36 @@ pub fn coriolis_times(
     let t453 = t320 + t370;
     let t454 = t321 + t371;
     let t455 = t322 + t372;
-    let t456 = (2.0 * t317 - 2.0 * t318 + 2.0 * t323 - 2.0 * t289 * t320) + t374;
-    let t457 = (t279 * t298 - t277 * t300 + t278 * t302 - t279 * t301 - t290 * t320
-        - t289 * t321) + t375;
-    let t458 = (t277 * t299 - t278 * t298 + t278 * t303 - t279 * t302 - t291 * t320
-        - t289 * t322) + t376;
-    let t459 = (2.0 * t318 - 2.0 * t319 + 2.0 * t323 - 2.0 * t290 * t321) + t377;
-    let t460 = (t277 * t301 - t278 * t299 + t279 * t300 - t277 * t303 - t291 * t321
-        - t290 * t322) + t378;
-    let t461 = (2.0 * t319 - 2.0 * t317 + 2.0 * t323 - 2.0 * t291 * t322) + t379;
-    let t462 = (t277 * t308 + t278 * t309 + t279 * t310 + t282 * t305 - t281 * t306)
-        + t380;
-    let t463 = (t277 * t309 + t278 * t311 + t279 * t312 + t280 * t306 - t282 * t304)
-        + t381;
-    let t464 = (t277 * t310 + t278 * t312 + t279 * t313 + t281 * t304 - t280 * t305)
-        + t382;
-    let t465 = (p.m6 * t280 - t279 * t305 + t278 * t306) + t383;
-    let t466 = (p.m6 * t281 - t277 * t306 + t279 * t304) + t384;
-    let t467 = (p.m6 * t282 - t278 * t304 + t277 * t305) + t385;
-    let t468 = t57 * t447 + t60 * t448 + t63 * t449 + t276 * t445 - t275 * t446;
-    let t469 = t57 * t448 + t60 * t450 + t63 * t451 + t274 * t446 - t276 * t444;
-    let t470 = t57 * t449 + t60 * t451 + t63 * t452 + t275 * t444 - t274 * t445;
-    let t471 = t274 * t443 - t63 * t445 + t60 * t446;
-    let t472 = t275 * t443 - t57 * t446 + t63 * t444;
-    let t473 = t276 * t443 - t60 * t444 + t57 * t445;
+    let t456 = fma(-2.0 * t289, t320, fma(2.0, t323, fma(-2.0, t318, 2.0 * t317)))
+        + t374;
+    let t30_f = fma(-t279, t301, fma(t278, t302, fma(-t277, t300, t279 * t298)));
+    let t457 = fma(-t289, t321, fma(-t290, t320, t30_f)) + t375;
+    let t31_f = fma(-t279, t302, fma(t278, t303, fma(-t278, t298, t277 * t299)));
+    let t458 = fma(-t289, t322, fma(-t291, t320, t31_f)) + t376;
+    let t459 = fma(-2.0 * t290, t321, fma(2.0, t323, fma(-2.0, t319, 2.0 * t318)))
+        + t377;
+    let t32_f = fma(-t277, t303, fma(t279, t300, fma(-t278, t299, t277 * t301)));
+    let t460 = fma(-t290, t322, fma(-t291, t321, t32_f)) + t378;
+    let t461 = fma(-2.0 * t291, t322, fma(2.0, t323, fma(-2.0, t317, 2.0 * t319)))
+        + t379;
+    let t33_f = fma(t282, t305, fma(t279, t310, fma(t278, t309, t277 * t308)));
+    let t462 = fma(-t281, t306, t33_f) + t380;
+    let t34_f = fma(t280, t306, fma(t279, t312, fma(t278, t311, t277 * t309)));
+    let t463 = fma(-t282, t304, t34_f) + t381;
+    let t35_f = fma(t281, t304, fma(t279, t313, fma(t278, t312, t277 * t310)));
+    let t464 = fma(-t280, t305, t35_f) + t382;
+    let t465 = fma(t278, t306, fma(-t279, t305, p.m6 * t280)) + t383;
+    let t466 = fma(t279, t304, fma(-t277, t306, p.m6 * t281)) + t384;
+    let t467 = fma(t277, t305, fma(-t278, t304, p.m6 * t282)) + t385;
+    let t36_f = fma(t276, t445, fma(t63, t449, fma(t60, t448, t57 * t447)));
+    let t468 = fma(-t275, t446, t36_f);
+    let t37_f = fma(t274, t446, fma(t63, t451, fma(t60, t450, t57 * t448)));
+    let t469 = fma(-t276, t444, t37_f);
+    let t38_f = fma(t275, t444, fma(t63, t452, fma(t60, t451, t57 * t449)));
+    let t470 = fma(-t274, t445, t38_f);
+    let t471 = fma(t60, t446, fma(-t63, t445, t274 * t443));
+    let t472 = fma(t63, t444, fma(-t57, t446, t275 * t443));
+    let t473 = fma(t57, t445, fma(-t60, t444, t276 * t443));
     let t474 = t57 * t456;
     let t475 = t60 * t457;
     let t476 = t63 * t458;
@@ -2377,30 +2757,39 @@ pub fn coriolis_times(
     let t510 = t57 * t467;
     let t511 = t57 * t466;
     let t512 = t60 * t465;
-    let t513 = t283 * t447 + t284 * t448 + t285 * t449 + t288 * t445 - t287 * t446
-        + 0.5 * t474 + 0.5 * t475 + 0.5 * t476 + 0.5 * t483 - 0.5 * t484 + 0.5 * t495
-        - 0.5 * t496 + 0.5 * t501 - 0.5 * t502;
-    let t514 = t283 * t448 + t284 * t450 + t285 * t451 + t286 * t446 - t288 * t444
-        + 0.5 * t477 + 0.5 * t478 + 0.5 * t479 + 0.5 * t485 - 0.5 * t486 + 0.5 * t497
-        - 0.5 * t498 + 0.5 * t503 - 0.5 * t504;
-    let t515 = t283 * t449 + t284 * t451 + t285 * t452 + t287 * t444 - t286 * t445
-        + 0.5 * t480 + 0.5 * t481 + 0.5 * t482 + 0.5 * t487 - 0.5 * t488 + 0.5 * t499
-        - 0.5 * t500 + 0.5 * t505 - 0.5 * t506;
-    let t516 = t286 * t443 - t285 * t445 + t284 * t446 - 0.5 * t489 + 0.5 * t490
-        + 0.5 * t507 - 0.5 * t508;
-    let t517 = t287 * t443 - t283 * t446 + t285 * t444 - 0.5 * t491 + 0.5 * t492
-        + 0.5 * t509 - 0.5 * t510;
-    let t518 = t288 * t443 - t284 * t444 + t283 * t445 - 0.5 * t493 + 0.5 * t494
-        + 0.5 * t511 - 0.5 * t512;
-    let t519 = 0.5 * t474 + 0.5 * t475 + 0.5 * t476 + 0.5 * t483 - 0.5 * t484
-        - 0.5 * t495 + 0.5 * t496 - 0.5 * t501 + 0.5 * t502;
-    let t520 = 0.5 * t477 + 0.5 * t478 + 0.5 * t479 + 0.5 * t485 - 0.5 * t486
-        - 0.5 * t497 + 0.5 * t498 - 0.5 * t503 + 0.5 * t504;
-    let t521 = 0.5 * t480 + 0.5 * t481 + 0.5 * t482 + 0.5 * t487 - 0.5 * t488
-        - 0.5 * t499 + 0.5 * t500 - 0.5 * t505 + 0.5 * t506;
-    let t522 = 0.5 * t490 - 0.5 * t489 - 0.5 * t507 + 0.5 * t508;
-    let t523 = 0.5 * t492 - 0.5 * t491 - 0.5 * t509 + 0.5 * t510;
-    let t524 = 0.5 * t494 - 0.5 * t493 - 0.5 * t511 + 0.5 * t512;
+    let t39_f = fma(t288, t445, fma(t285, t449, fma(t284, t448, t283 * t447)));
+    let t40_f = fma(0.5, t475, fma(0.5, t474, fma(-t287, t446, t39_f)));
+    let t41_f = fma(-0.5, t484, fma(0.5, t483, fma(0.5, t476, t40_f)));
+    let t42_f = fma(0.5, t501, fma(-0.5, t496, fma(0.5, t495, t41_f)));
+    let t513 = fma(-0.5, t502, t42_f);
+    let t43_f = fma(t286, t446, fma(t285, t451, fma(t284, t450, t283 * t448)));
+    let t44_f = fma(0.5, t478, fma(0.5, t477, fma(-t288, t444, t43_f)));
+    let t45_f = fma(-0.5, t486, fma(0.5, t485, fma(0.5, t479, t44_f)));
+    let t46_f = fma(0.5, t503, fma(-0.5, t498, fma(0.5, t497, t45_f)));
+    let t514 = fma(-0.5, t504, t46_f);
+    let t47_f = fma(t287, t444, fma(t285, t452, fma(t284, t451, t283 * t449)));
+    let t48_f = fma(0.5, t481, fma(0.5, t480, fma(-t286, t445, t47_f)));
+    let t49_f = fma(-0.5, t488, fma(0.5, t487, fma(0.5, t482, t48_f)));
+    let t50_f = fma(0.5, t505, fma(-0.5, t500, fma(0.5, t499, t49_f)));
+    let t515 = fma(-0.5, t506, t50_f);
+    let t51_f = fma(-0.5, t489, fma(t284, t446, fma(-t285, t445, t286 * t443)));
+    let t516 = fma(-0.5, t508, fma(0.5, t507, fma(0.5, t490, t51_f)));
+    let t52_f = fma(-0.5, t491, fma(t285, t444, fma(-t283, t446, t287 * t443)));
+    let t517 = fma(-0.5, t510, fma(0.5, t509, fma(0.5, t492, t52_f)));
+    let t53_f = fma(-0.5, t493, fma(t283, t445, fma(-t284, t444, t288 * t443)));
+    let t518 = fma(-0.5, t512, fma(0.5, t511, fma(0.5, t494, t53_f)));
+    let t54_f = fma(0.5, t483, fma(0.5, t476, fma(0.5, t475, 0.5 * t474)));
+    let t55_f = fma(0.5, t496, fma(-0.5, t495, fma(-0.5, t484, t54_f)));
+    let t519 = fma(0.5, t502, fma(-0.5, t501, t55_f));
+    let t56_f = fma(0.5, t485, fma(0.5, t479, fma(0.5, t478, 0.5 * t477)));
+    let t57_f = fma(0.5, t498, fma(-0.5, t497, fma(-0.5, t486, t56_f)));
+    let t520 = fma(0.5, t504, fma(-0.5, t503, t57_f));
+    let t58_f = fma(0.5, t487, fma(0.5, t482, fma(0.5, t481, 0.5 * t480)));
+    let t59_f = fma(0.5, t500, fma(-0.5, t499, fma(-0.5, t488, t58_f)));
+    let t521 = fma(0.5, t506, fma(-0.5, t505, t59_f));
+    let t522 = fma(0.5, t508, fma(-0.5, t507, fma(-0.5, t489, 0.5 * t490)));
+    let t523 = fma(0.5, t510, fma(-0.5, t509, fma(-0.5, t491, 0.5 * t492)));
+    let t524 = fma(0.5, t512, fma(-0.5, t511, fma(-0.5, t493, 0.5 * t494)));
     let t525 = p.m5 + t443;
     let t526 = t254 + t444;
     let t527 = t255 + t445;
@@ -2414,30 +2803,36 @@ pub fn coriolis_times(
     let t535 = t270 + t453;
     let t536 = t271 + t454;
     let t537 = t272 + t455;
-    let t538 = (2.0 * t267 - 2.0 * t268 + 2.0 * t273 - 2.0 * t239 * t270) + t456;
-    let t539 = (t229 * t248 - t227 * t250 + t228 * t252 - t229 * t251 - t240 * t270
-        - t239 * t271) + t457;
-    let t540 = (t227 * t249 - t228 * t248 + t228 * t253 - t229 * t252 - t241 * t270
-        - t239 * t272) + t458;
-    let t541 = (2.0 * t268 - 2.0 * t269 + 2.0 * t273 - 2.0 * t240 * t271) + t459;
-    let t542 = (t227 * t251 - t228 * t249 + t229 * t250 - t227 * t253 - t241 * t271
-        - t240 * t272) + t460;
-    let t543 = (2.0 * t269 - 2.0 * t267 + 2.0 * t273 - 2.0 * t241 * t272) + t461;
-    let t544 = (t227 * t258 + t228 * t259 + t229 * t260 + t232 * t255 - t231 * t256)
-        + t462;
-    let t545 = (t227 * t259 + t228 * t261 + t229 * t262 + t230 * t256 - t232 * t254)
-        + t463;
-    let t546 = (t227 * t260 + t228 * t262 + t229 * t263 + t231 * t254 - t230 * t255)
-        + t464;
-    let t547 = (p.m5 * t230 - t229 * t255 + t228 * t256) + t465;
-    let t548 = (p.m5 * t231 - t227 * t256 + t229 * t254) + t466;
-    let t549 = (p.m5 * t232 - t228 * t254 + t227 * t255) + t467;
-    let t550 = t35 * t529 + t39 * t530 + t43 * t531 + t226 * t527 - t225 * t528;
-    let t551 = t35 * t530 + t39 * t532 + t43 * t533 + t224 * t528 - t226 * t526;
-    let t552 = t35 * t531 + t39 * t533 + t43 * t534 + t225 * t526 - t224 * t527;
-    let t553 = t224 * t525 - t43 * t527 + t39 * t528;
-    let t554 = t225 * t525 - t35 * t528 + t43 * t526;
-    let t555 = t226 * t525 - t39 * t526 + t35 * t527;
+    let t538 = fma(-2.0 * t239, t270, fma(2.0, t273, fma(-2.0, t268, 2.0 * t267)))
+        + t456;
+    let t60_f = fma(-t229, t251, fma(t228, t252, fma(-t227, t250, t229 * t248)));
+    let t539 = fma(-t239, t271, fma(-t240, t270, t60_f)) + t457;
+    let t61_f = fma(-t229, t252, fma(t228, t253, fma(-t228, t248, t227 * t249)));
+    let t540 = fma(-t239, t272, fma(-t241, t270, t61_f)) + t458;
+    let t541 = fma(-2.0 * t240, t271, fma(2.0, t273, fma(-2.0, t269, 2.0 * t268)))
+        + t459;
+    let t62_f = fma(-t227, t253, fma(t229, t250, fma(-t228, t249, t227 * t251)));
+    let t542 = fma(-t240, t272, fma(-t241, t271, t62_f)) + t460;
+    let t543 = fma(-2.0 * t241, t272, fma(2.0, t273, fma(-2.0, t267, 2.0 * t269)))
+        + t461;
+    let t63_f = fma(t232, t255, fma(t229, t260, fma(t228, t259, t227 * t258)));
+    let t544 = fma(-t231, t256, t63_f) + t462;
+    let t64_f = fma(t230, t256, fma(t229, t262, fma(t228, t261, t227 * t259)));
+    let t545 = fma(-t232, t254, t64_f) + t463;
+    let t65_f = fma(t231, t254, fma(t229, t263, fma(t228, t262, t227 * t260)));
+    let t546 = fma(-t230, t255, t65_f) + t464;
+    let t547 = fma(t228, t256, fma(-t229, t255, p.m5 * t230)) + t465;
+    let t548 = fma(t229, t254, fma(-t227, t256, p.m5 * t231)) + t466;
+    let t549 = fma(t227, t255, fma(-t228, t254, p.m5 * t232)) + t467;
+    let t66_f = fma(t226, t527, fma(t43, t531, fma(t39, t530, t35 * t529)));
+    let t550 = fma(-t225, t528, t66_f);
+    let t67_f = fma(t224, t528, fma(t43, t533, fma(t39, t532, t35 * t530)));
+    let t551 = fma(-t226, t526, t67_f);
+    let t68_f = fma(t225, t526, fma(t43, t534, fma(t39, t533, t35 * t531)));
+    let t552 = fma(-t224, t527, t68_f);
+    let t553 = fma(t39, t528, fma(-t43, t527, t224 * t525));
+    let t554 = fma(t43, t526, fma(-t35, t528, t225 * t525));
+    let t555 = fma(t35, t527, fma(-t39, t526, t226 * t525));
     let t556 = t35 * t538;
     let t557 = t39 * t539;
     let t558 = t43 * t540;
@@ -2477,30 +2872,39 @@ pub fn coriolis_times(
     let t592 = t35 * t549;
     let t593 = t35 * t548;
     let t594 = t39 * t547;
-    let t595 = t233 * t529 + t234 * t530 + t235 * t531 + t238 * t527 - t237 * t528
-        + 0.5 * t556 + 0.5 * t557 + 0.5 * t558 + 0.5 * t565 - 0.5 * t566 + 0.5 * t577
-        - 0.5 * t578 + 0.5 * t583 - 0.5 * t584;
-    let t596 = t233 * t530 + t234 * t532 + t235 * t533 + t236 * t528 - t238 * t526
-        + 0.5 * t559 + 0.5 * t560 + 0.5 * t561 + 0.5 * t567 - 0.5 * t568 + 0.5 * t579
-        - 0.5 * t580 + 0.5 * t585 - 0.5 * t586;
-    let t597 = t233 * t531 + t234 * t533 + t235 * t534 + t237 * t526 - t236 * t527
-        + 0.5 * t562 + 0.5 * t563 + 0.5 * t564 + 0.5 * t569 - 0.5 * t570 + 0.5 * t581
-        - 0.5 * t582 + 0.5 * t587 - 0.5 * t588;
-    let t598 = t236 * t525 - t235 * t527 + t234 * t528 - 0.5 * t571 + 0.5 * t572
-        + 0.5 * t589 - 0.5 * t590;
-    let t599 = t237 * t525 - t233 * t528 + t235 * t526 - 0.5 * t573 + 0.5 * t574
-        + 0.5 * t591 - 0.5 * t592;
-    let t600 = t238 * t525 - t234 * t526 + t233 * t527 - 0.5 * t575 + 0.5 * t576
-        + 0.5 * t593 - 0.5 * t594;
-    let t601 = 0.5 * t556 + 0.5 * t557 + 0.5 * t558 + 0.5 * t565 - 0.5 * t566
-        - 0.5 * t577 + 0.5 * t578 - 0.5 * t583 + 0.5 * t584;
-    let t602 = 0.5 * t559 + 0.5 * t560 + 0.5 * t561 + 0.5 * t567 - 0.5 * t568
-        - 0.5 * t579 + 0.5 * t580 - 0.5 * t585 + 0.5 * t586;
-    let t603 = 0.5 * t562 + 0.5 * t563 + 0.5 * t564 + 0.5 * t569 - 0.5 * t570
-        - 0.5 * t581 + 0.5 * t582 - 0.5 * t587 + 0.5 * t588;
-    let t604 = 0.5 * t572 - 0.5 * t571 - 0.5 * t589 + 0.5 * t590;
-    let t605 = 0.5 * t574 - 0.5 * t573 - 0.5 * t591 + 0.5 * t592;
-    let t606 = 0.5 * t576 - 0.5 * t575 - 0.5 * t593 + 0.5 * t594;
+    let t69_f = fma(t238, t527, fma(t235, t531, fma(t234, t530, t233 * t529)));
+    let t70_f = fma(0.5, t557, fma(0.5, t556, fma(-t237, t528, t69_f)));
+    let t71_f = fma(-0.5, t566, fma(0.5, t565, fma(0.5, t558, t70_f)));
+    let t72_f = fma(0.5, t583, fma(-0.5, t578, fma(0.5, t577, t71_f)));
+    let t595 = fma(-0.5, t584, t72_f);
+    let t73_f = fma(t236, t528, fma(t235, t533, fma(t234, t532, t233 * t530)));
+    let t74_f = fma(0.5, t560, fma(0.5, t559, fma(-t238, t526, t73_f)));
+    let t75_f = fma(-0.5, t568, fma(0.5, t567, fma(0.5, t561, t74_f)));
+    let t76_f = fma(0.5, t585, fma(-0.5, t580, fma(0.5, t579, t75_f)));
+    let t596 = fma(-0.5, t586, t76_f);
+    let t77_f = fma(t237, t526, fma(t235, t534, fma(t234, t533, t233 * t531)));
+    let t78_f = fma(0.5, t563, fma(0.5, t562, fma(-t236, t527, t77_f)));
+    let t79_f = fma(-0.5, t570, fma(0.5, t569, fma(0.5, t564, t78_f)));
+    let t80_f = fma(0.5, t587, fma(-0.5, t582, fma(0.5, t581, t79_f)));
+    let t597 = fma(-0.5, t588, t80_f);
+    let t81_f = fma(-0.5, t571, fma(t234, t528, fma(-t235, t527, t236 * t525)));
+    let t598 = fma(-0.5, t590, fma(0.5, t589, fma(0.5, t572, t81_f)));
+    let t82_f = fma(-0.5, t573, fma(t235, t526, fma(-t233, t528, t237 * t525)));
+    let t599 = fma(-0.5, t592, fma(0.5, t591, fma(0.5, t574, t82_f)));
+    let t83_f = fma(-0.5, t575, fma(t233, t527, fma(-t234, t526, t238 * t525)));
+    let t600 = fma(-0.5, t594, fma(0.5, t593, fma(0.5, t576, t83_f)));
+    let t84_f = fma(0.5, t565, fma(0.5, t558, fma(0.5, t557, 0.5 * t556)));
+    let t85_f = fma(0.5, t578, fma(-0.5, t577, fma(-0.5, t566, t84_f)));
+    let t601 = fma(0.5, t584, fma(-0.5, t583, t85_f));
+    let t86_f = fma(0.5, t567, fma(0.5, t561, fma(0.5, t560, 0.5 * t559)));
+    let t87_f = fma(0.5, t580, fma(-0.5, t579, fma(-0.5, t568, t86_f)));
+    let t602 = fma(0.5, t586, fma(-0.5, t585, t87_f));
+    let t88_f = fma(0.5, t569, fma(0.5, t564, fma(0.5, t563, 0.5 * t562)));
+    let t89_f = fma(0.5, t582, fma(-0.5, t581, fma(-0.5, t570, t88_f)));
+    let t603 = fma(0.5, t588, fma(-0.5, t587, t89_f));
+    let t604 = fma(0.5, t590, fma(-0.5, t589, fma(-0.5, t571, 0.5 * t572)));
+    let t605 = fma(0.5, t592, fma(-0.5, t591, fma(-0.5, t573, 0.5 * t574)));
+    let t606 = fma(0.5, t594, fma(-0.5, t593, fma(-0.5, t575, 0.5 * t576)));
     let t607 = p.m4 + t525;
     let t608 = t204 + t526;
     let t609 = t205 + t527;
@@ -2514,30 +2918,36 @@ pub fn coriolis_times(
     let t617 = t220 + t535;
     let t618 = t221 + t536;
     let t619 = t222 + t537;
-    let t620 = (2.0 * t217 - 2.0 * t218 + 2.0 * t223 - 2.0 * t189 * t220) + t538;
-    let t621 = (t179 * t198 - t177 * t200 + t178 * t202 - t179 * t201 - t190 * t220
-        - t189 * t221) + t539;
-    let t622 = (t177 * t199 - t178 * t198 + t178 * t203 - t179 * t202 - t191 * t220
-        - t189 * t222) + t540;
-    let t623 = (2.0 * t218 - 2.0 * t219 + 2.0 * t223 - 2.0 * t190 * t221) + t541;
-    let t624 = (t177 * t201 - t178 * t199 + t179 * t200 - t177 * t203 - t191 * t221
-        - t190 * t222) + t542;
-    let t625 = (2.0 * t219 - 2.0 * t217 + 2.0 * t223 - 2.0 * t191 * t222) + t543;
-    let t626 = (t177 * t208 + t178 * t209 + t179 * t210 + t182 * t205 - t181 * t206)
-        + t544;
-    let t627 = (t177 * t209 + t178 * t211 + t179 * t212 + t180 * t206 - t182 * t204)
-        + t545;
-    let t628 = (t177 * t210 + t178 * t212 + t179 * t213 + t181 * t204 - t180 * t205)
-        + t546;
-    let t629 = (p.m4 * t180 - t179 * t205 + t178 * t206) + t547;
-    let t630 = (p.m4 * t181 - t177 * t206 + t179 * t204) + t548;
-    let t631 = (p.m4 * t182 - t178 * t204 + t177 * t205) + t549;
-    let t632 = t36 * t611 + t40 * t612 + t44 * t613 + t176 * t609 - t175 * t610;
-    let t633 = t36 * t612 + t40 * t614 + t44 * t615 + t174 * t610 - t176 * t608;
-    let t634 = t36 * t613 + t40 * t615 + t44 * t616 + t175 * t608 - t174 * t609;
-    let t635 = t174 * t607 - t44 * t609 + t40 * t610;
-    let t636 = t175 * t607 - t36 * t610 + t44 * t608;
-    let t637 = t176 * t607 - t40 * t608 + t36 * t609;
+    let t620 = fma(-2.0 * t189, t220, fma(2.0, t223, fma(-2.0, t218, 2.0 * t217)))
+        + t538;
+    let t90_f = fma(-t179, t201, fma(t178, t202, fma(-t177, t200, t179 * t198)));
+    let t621 = fma(-t189, t221, fma(-t190, t220, t90_f)) + t539;
+    let t91_f = fma(-t179, t202, fma(t178, t203, fma(-t178, t198, t177 * t199)));
+    let t622 = fma(-t189, t222, fma(-t191, t220, t91_f)) + t540;
+    let t623 = fma(-2.0 * t190, t221, fma(2.0, t223, fma(-2.0, t219, 2.0 * t218)))
+        + t541;
+    let t92_f = fma(-t177, t203, fma(t179, t200, fma(-t178, t199, t177 * t201)));
+    let t624 = fma(-t190, t222, fma(-t191, t221, t92_f)) + t542;
+    let t625 = fma(-2.0 * t191, t222, fma(2.0, t223, fma(-2.0, t217, 2.0 * t219)))
+        + t543;
+    let t93_f = fma(t182, t205, fma(t179, t210, fma(t178, t209, t177 * t208)));
+    let t626 = fma(-t181, t206, t93_f) + t544;
+    let t94_f = fma(t180, t206, fma(t179, t212, fma(t178, t211, t177 * t209)));
+    let t627 = fma(-t182, t204, t94_f) + t545;
+    let t95_f = fma(t181, t204, fma(t179, t213, fma(t178, t212, t177 * t210)));
+    let t628 = fma(-t180, t205, t95_f) + t546;
+    let t629 = fma(t178, t206, fma(-t179, t205, p.m4 * t180)) + t547;
+    let t630 = fma(t179, t204, fma(-t177, t206, p.m4 * t181)) + t548;
+    let t631 = fma(t177, t205, fma(-t178, t204, p.m4 * t182)) + t549;
+    let t96_f = fma(t176, t609, fma(t44, t613, fma(t40, t612, t36 * t611)));
+    let t632 = fma(-t175, t610, t96_f);
+    let t97_f = fma(t174, t610, fma(t44, t615, fma(t40, t614, t36 * t612)));
+    let t633 = fma(-t176, t608, t97_f);
+    let t98_f = fma(t175, t608, fma(t44, t616, fma(t40, t615, t36 * t613)));
+    let t634 = fma(-t174, t609, t98_f);
+    let t635 = fma(t40, t610, fma(-t44, t609, t174 * t607));
+    let t636 = fma(t44, t608, fma(-t36, t610, t175 * t607));
+    let t637 = fma(t36, t609, fma(-t40, t608, t176 * t607));
     let t638 = t36 * t620;
     let t639 = t40 * t621;
     let t640 = t44 * t622;
@@ -2577,28 +2987,37 @@ pub fn coriolis_times(
     let t674 = t36 * t631;
     let t675 = t36 * t630;
     let t676 = t40 * t629;
-    let t677 = t183 * t611 + t184 * t612 + t185 * t613 + t188 * t609 - t187 * t610
-        + 0.5 * t638 + 0.5 * t639 + 0.5 * t640 + 0.5 * t647 - 0.5 * t648 + 0.5 * t659
-        - 0.5 * t660 + 0.5 * t665 - 0.5 * t666;
-    let t678 = t183 * t612 + t184 * t614 + t185 * t615 + t186 * t610 - t188 * t608
-        + 0.5 * t641 + 0.5 * t642 + 0.5 * t643 + 0.5 * t649 - 0.5 * t650 + 0.5 * t661
-        - 0.5 * t662 + 0.5 * t667 - 0.5 * t668;
-    let t679 = t183 * t613 + t184 * t615 + t185 * t616 + t187 * t608 - t186 * t609
-        + 0.5 * t644 + 0.5 * t645 + 0.5 * t646 + 0.5 * t651 - 0.5 * t652 + 0.5 * t663
-        - 0.5 * t664 + 0.5 * t669 - 0.5 * t670;
-    let t680 = t186 * t607 - t185 * t609 + t184 * t610 - 0.5 * t653 + 0.5 * t654
-        + 0.5 * t671 - 0.5 * t672;
-    let t681 = t187 * t607 - t183 * t610 + t185 * t608 - 0.5 * t655 + 0.5 * t656
-        + 0.5 * t673 - 0.5 * t674;
-    let t682 = 0.5 * t638 + 0.5 * t639 + 0.5 * t640 + 0.5 * t647 - 0.5 * t648
-        - 0.5 * t659 + 0.5 * t660 - 0.5 * t665 + 0.5 * t666;
-    let t683 = 0.5 * t641 + 0.5 * t642 + 0.5 * t643 + 0.5 * t649 - 0.5 * t650
-        - 0.5 * t661 + 0.5 * t662 - 0.5 * t667 + 0.5 * t668;
-    let t684 = 0.5 * t644 + 0.5 * t645 + 0.5 * t646 + 0.5 * t651 - 0.5 * t652
-        - 0.5 * t663 + 0.5 * t664 - 0.5 * t669 + 0.5 * t670;
-    let t685 = 0.5 * t654 - 0.5 * t653 - 0.5 * t671 + 0.5 * t672;
-    let t686 = 0.5 * t656 - 0.5 * t655 - 0.5 * t673 + 0.5 * t674;
-    let t687 = 0.5 * t658 - 0.5 * t657 - 0.5 * t675 + 0.5 * t676;
+    let t99_f = fma(t188, t609, fma(t185, t613, fma(t184, t612, t183 * t611)));
+    let t100_f = fma(0.5, t639, fma(0.5, t638, fma(-t187, t610, t99_f)));
+    let t101_f = fma(-0.5, t648, fma(0.5, t647, fma(0.5, t640, t100_f)));
+    let t102_f = fma(0.5, t665, fma(-0.5, t660, fma(0.5, t659, t101_f)));
+    let t677 = fma(-0.5, t666, t102_f);
+    let t103_f = fma(t186, t610, fma(t185, t615, fma(t184, t614, t183 * t612)));
+    let t104_f = fma(0.5, t642, fma(0.5, t641, fma(-t188, t608, t103_f)));
+    let t105_f = fma(-0.5, t650, fma(0.5, t649, fma(0.5, t643, t104_f)));
+    let t106_f = fma(0.5, t667, fma(-0.5, t662, fma(0.5, t661, t105_f)));
+    let t678 = fma(-0.5, t668, t106_f);
+    let t107_f = fma(t187, t608, fma(t185, t616, fma(t184, t615, t183 * t613)));
+    let t108_f = fma(0.5, t645, fma(0.5, t644, fma(-t186, t609, t107_f)));
+    let t109_f = fma(-0.5, t652, fma(0.5, t651, fma(0.5, t646, t108_f)));
+    let t110_f = fma(0.5, t669, fma(-0.5, t664, fma(0.5, t663, t109_f)));
+    let t679 = fma(-0.5, t670, t110_f);
+    let t111_f = fma(-0.5, t653, fma(t184, t610, fma(-t185, t609, t186 * t607)));
+    let t680 = fma(-0.5, t672, fma(0.5, t671, fma(0.5, t654, t111_f)));
+    let t112_f = fma(-0.5, t655, fma(t185, t608, fma(-t183, t610, t187 * t607)));
+    let t681 = fma(-0.5, t674, fma(0.5, t673, fma(0.5, t656, t112_f)));
+    let t113_f = fma(0.5, t647, fma(0.5, t640, fma(0.5, t639, 0.5 * t638)));
+    let t114_f = fma(0.5, t660, fma(-0.5, t659, fma(-0.5, t648, t113_f)));
+    let t682 = fma(0.5, t666, fma(-0.5, t665, t114_f));
+    let t115_f = fma(0.5, t649, fma(0.5, t643, fma(0.5, t642, 0.5 * t641)));
+    let t116_f = fma(0.5, t662, fma(-0.5, t661, fma(-0.5, t650, t115_f)));
+    let t683 = fma(0.5, t668, fma(-0.5, t667, t116_f));
+    let t117_f = fma(0.5, t651, fma(0.5, t646, fma(0.5, t645, 0.5 * t644)));
+    let t118_f = fma(0.5, t664, fma(-0.5, t663, fma(-0.5, t652, t117_f)));
+    let t684 = fma(0.5, t670, fma(-0.5, t669, t118_f));
+    let t685 = fma(0.5, t672, fma(-0.5, t671, fma(-0.5, t653, 0.5 * t654)));
+    let t686 = fma(0.5, t674, fma(-0.5, t673, fma(-0.5, t655, 0.5 * t656)));
+    let t687 = fma(0.5, t676, fma(-0.5, t675, fma(-0.5, t657, 0.5 * t658)));
     let t688 = p.m3 + t607;
     let t689 = t154 + t608;
     let t690 = t155 + t609;
@@ -2612,30 +3031,36 @@ pub fn coriolis_times(
     let t698 = t170 + t617;
     let t699 = t171 + t618;
     let t700 = t172 + t619;
-    let t701 = (2.0 * t167 - 2.0 * t168 + 2.0 * t173 - 2.0 * t139 * t170) + t620;
-    let t702 = (t129 * t148 - t127 * t150 + t128 * t152 - t129 * t151 - t140 * t170
-        - t139 * t171) + t621;
-    let t703 = (t127 * t149 - t128 * t148 + t128 * t153 - t129 * t152 - t141 * t170
-        - t139 * t172) + t622;
-    let t704 = (2.0 * t168 - 2.0 * t169 + 2.0 * t173 - 2.0 * t140 * t171) + t623;
-    let t705 = (t127 * t151 - t128 * t149 + t129 * t150 - t127 * t153 - t141 * t171
-        - t140 * t172) + t624;
-    let t706 = (2.0 * t169 - 2.0 * t167 + 2.0 * t173 - 2.0 * t141 * t172) + t625;
-    let t707 = (t127 * t158 + t128 * t159 + t129 * t160 + t132 * t155 - t131 * t156)
-        + t626;
-    let t708 = (t127 * t159 + t128 * t161 + t129 * t162 + t130 * t156 - t132 * t154)
-        + t627;
-    let t709 = (t127 * t160 + t128 * t162 + t129 * t163 + t131 * t154 - t130 * t155)
-        + t628;
-    let t710 = (p.m3 * t130 - t129 * t155 + t128 * t156) + t629;
-    let t711 = (p.m3 * t131 - t127 * t156 + t129 * t154) + t630;
-    let t712 = (p.m3 * t132 - t128 * t154 + t127 * t155) + t631;
-    let t713 = t24 * t692 + t28 * t693 + t32 * t694 + t126 * t690 - t125 * t691;
-    let t714 = t24 * t693 + t28 * t695 + t32 * t696 + t124 * t691 - t126 * t689;
-    let t715 = t24 * t694 + t28 * t696 + t32 * t697 + t125 * t689 - t124 * t690;
-    let t716 = t124 * t688 - t32 * t690 + t28 * t691;
-    let t717 = t125 * t688 - t24 * t691 + t32 * t689;
-    let t718 = t126 * t688 - t28 * t689 + t24 * t690;
+    let t701 = fma(-2.0 * t139, t170, fma(2.0, t173, fma(-2.0, t168, 2.0 * t167)))
+        + t620;
+    let t119_f = fma(-t129, t151, fma(t128, t152, fma(-t127, t150, t129 * t148)));
+    let t702 = fma(-t139, t171, fma(-t140, t170, t119_f)) + t621;
+    let t120_f = fma(-t129, t152, fma(t128, t153, fma(-t128, t148, t127 * t149)));
+    let t703 = fma(-t139, t172, fma(-t141, t170, t120_f)) + t622;
+    let t704 = fma(-2.0 * t140, t171, fma(2.0, t173, fma(-2.0, t169, 2.0 * t168)))
+        + t623;
+    let t121_f = fma(-t127, t153, fma(t129, t150, fma(-t128, t149, t127 * t151)));
+    let t705 = fma(-t140, t172, fma(-t141, t171, t121_f)) + t624;
+    let t706 = fma(-2.0 * t141, t172, fma(2.0, t173, fma(-2.0, t167, 2.0 * t169)))
+        + t625;
+    let t122_f = fma(t132, t155, fma(t129, t160, fma(t128, t159, t127 * t158)));
+    let t707 = fma(-t131, t156, t122_f) + t626;
+    let t123_f = fma(t130, t156, fma(t129, t162, fma(t128, t161, t127 * t159)));
+    let t708 = fma(-t132, t154, t123_f) + t627;
+    let t124_f = fma(t131, t154, fma(t129, t163, fma(t128, t162, t127 * t160)));
+    let t709 = fma(-t130, t155, t124_f) + t628;
+    let t710 = fma(t128, t156, fma(-t129, t155, p.m3 * t130)) + t629;
+    let t711 = fma(t129, t154, fma(-t127, t156, p.m3 * t131)) + t630;
+    let t712 = fma(t127, t155, fma(-t128, t154, p.m3 * t132)) + t631;
+    let t125_f = fma(t126, t690, fma(t32, t694, fma(t28, t693, t24 * t692)));
+    let t713 = fma(-t125, t691, t125_f);
+    let t126_f = fma(t124, t691, fma(t32, t696, fma(t28, t695, t24 * t693)));
+    let t714 = fma(-t126, t689, t126_f);
+    let t127_f = fma(t125, t689, fma(t32, t697, fma(t28, t696, t24 * t694)));
+    let t715 = fma(-t124, t690, t127_f);
+    let t716 = fma(t28, t691, fma(-t32, t690, t124 * t688));
+    let t717 = fma(t32, t689, fma(-t24, t691, t125 * t688));
+    let t718 = fma(t24, t690, fma(-t28, t689, t126 * t688));
     let t719 = t24 * t701;
     let t720 = t28 * t702;
     let t721 = t32 * t703;
@@ -2671,14 +3096,17 @@ pub fn coriolis_times(
     let t751 = t32 * t711;
     let t752 = t32 * t710;
     let t753 = t24 * t712;
-    let t754 = 0.5 * t719 + 0.5 * t720 + 0.5 * t721 + 0.5 * t728 - 0.5 * t729
-        - 0.5 * t738 + 0.5 * t739 - 0.5 * t744 + 0.5 * t745;
-    let t755 = 0.5 * t722 + 0.5 * t723 + 0.5 * t724 + 0.5 * t730 - 0.5 * t731
-        - 0.5 * t740 + 0.5 * t741 - 0.5 * t746 + 0.5 * t747;
-    let t756 = 0.5 * t725 + 0.5 * t726 + 0.5 * t727 + 0.5 * t732 - 0.5 * t733
-        - 0.5 * t742 + 0.5 * t743 - 0.5 * t748 + 0.5 * t749;
-    let t757 = 0.5 * t735 - 0.5 * t734 - 0.5 * t750 + 0.5 * t751;
-    let t758 = 0.5 * t737 - 0.5 * t736 - 0.5 * t752 + 0.5 * t753;
+    let t128_f = fma(0.5, t728, fma(0.5, t721, fma(0.5, t720, 0.5 * t719)));
+    let t129_f = fma(0.5, t739, fma(-0.5, t738, fma(-0.5, t729, t128_f)));
+    let t754 = fma(0.5, t745, fma(-0.5, t744, t129_f));
+    let t130_f = fma(0.5, t730, fma(0.5, t724, fma(0.5, t723, 0.5 * t722)));
+    let t131_f = fma(0.5, t741, fma(-0.5, t740, fma(-0.5, t731, t130_f)));
+    let t755 = fma(0.5, t747, fma(-0.5, t746, t131_f));
+    let t132_f = fma(0.5, t732, fma(0.5, t727, fma(0.5, t726, 0.5 * t725)));
+    let t133_f = fma(0.5, t743, fma(-0.5, t742, fma(-0.5, t733, t132_f)));
+    let t756 = fma(0.5, t749, fma(-0.5, t748, t133_f));
+    let t757 = fma(0.5, t751, fma(-0.5, t750, fma(-0.5, t734, 0.5 * t735)));
+    let t758 = fma(0.5, t753, fma(-0.5, t752, fma(-0.5, t736, 0.5 * t737)));
     let t759 = p.m2 + t688;
     let t760 = t104 + t689;
     let t761 = t105 + t690;
@@ -2687,153 +3115,339 @@ pub fn coriolis_times(
     let t764 = t110 + t694;
     let t765 = t112 + t696;
     let t766 = t122 + t700;
-    let t767 = (dq1 * t98 - t80 * t100 + t81 * t102 - dq1 * t101 - t91 * t120
-        - t90 * t121) + t702;
-    let t768 = (t80 * t110 + t81 * t112 + dq1 * t113 + t83 * t104 - t82 * t105) + t709;
-    let t769 = (t80 * t105 - t81 * t104) + t712;
-    let t770 = t14
-        * ((t80 * t99 - t81 * t98 + t81 * t103 - dq1 * t102 - t92 * t120 - t90 * t122)
-            + t703);
-    let t771 = t13
-        * ((t80 * t101 - t81 * t99 + dq1 * t100 - t80 * t103 - t92 * t121 - t91 * t122)
-            + t705);
+    let t134_f = fma(-dq1, t101, fma(t81, t102, fma(-t80, t100, dq1 * t98)));
+    let t767 = fma(-t90, t121, fma(-t91, t120, t134_f)) + t702;
+    let t135_f = fma(t83, t104, fma(dq1, t113, fma(t81, t112, t80 * t110)));
+    let t768 = fma(-t82, t105, t135_f) + t709;
+    let t769 = fma(-t81, t104, t80 * t105) + t712;
+    let t136_f = fma(-dq1, t102, fma(t81, t103, fma(-t81, t98, t80 * t99)));
+    let t770 = t14 * (fma(-t90, t122, fma(-t92, t120, t136_f)) + t703);
+    let t137_f = fma(-t80, t103, fma(dq1, t100, fma(-t81, t99, t80 * t101)));
+    let t771 = t13 * (fma(-t91, t122, fma(-t92, t121, t137_f)) + t705);
     let t772 = t79 * (t120 + t698);
     let t773 = t78 * (t121 + t699);
-    let t774 = t14 * ((t80 * t109 + t81 * t111 + dq1 * t112 + t82 * t106) + t708);
-    let t775 = t13 * ((t80 * t108 + t81 * t109 + dq1 * t110 - t83 * t106) + t707);
-    let t776 = t78 * ((p.m2 * t83 - t80 * t106 + dq1 * t104) + t711);
-    let t777 = t79 * ((p.m2 * t82 - dq1 * t105 + t81 * t106) + t710);
+    let t774 = t14 * (fma(t82, t106, fma(dq1, t112, fma(t81, t111, t80 * t109))) + t708);
+    let t775 = t13
+        * (fma(-t83, t106, fma(dq1, t110, fma(t81, t109, t80 * t108))) + t707);
+    let t776 = t78 * (fma(dq1, t104, fma(-t80, t106, p.m2 * t83)) + t711);
+    let t777 = t79 * (fma(t81, t106, fma(-dq1, t105, p.m2 * t82)) + t710);
+    let t138_f = fma(t88, t760, fma(t86, t113 + t697, fma(t85, t765, t84 * t764)));
+    let t139_f = fma(0.5, t771, fma(0.5, t770, fma(-t87, t761, t138_f)));
+    let t140_f = fma(0.5, t774, fma(-0.5, t773, fma(0.5, t772, t139_f)));
+    let t141_f = fma(t137, t689, fma(t135, t697, fma(t134, t696, t133 * t694)));
+    let t142_f = fma(0.5, t726, fma(0.5, t725, fma(-t136, t690, t141_f)));
+    let t143_f = fma(-0.5, t733, fma(0.5, t732, fma(0.5, t727, t142_f)));
+    let t144_f = fma(0.5, t748, fma(-0.5, t743, fma(0.5, t742, t143_f)));
+    let t145_f = fma(
+        t679,
+        v[3],
+        fma(
+            fma(-0.5, t749, t144_f),
+            v[2],
+            fma(
+                fma(-0.5, t777, fma(0.5, t776, fma(-0.5, t775, t140_f))),
+                v[1],
+                (0.5
+                    * fma(
+                        2.0 * p.m1,
+                        fma(t77, dq1 * t76, t76 * (-dq1 * t77)),
+                        fma(
+                            -2.0 * t92,
+                            t122,
+                            fma(2.0, t123, fma(-2.0, t117, 2.0 * t119)),
+                        ) + t706,
+                    )) * v[0],
+            ),
+        ),
+    );
+    let t146_f = fma(-0.5, t773, fma(0.5, t772, fma(0.5, t771, 0.5 * t770)));
+    let t147_f = fma(-0.5, t776, fma(0.5, t775, fma(-0.5, t774, t146_f)));
+    let t148_f = fma(
+        -0.5 * t13,
+        t768,
+        fma(
+            -0.5 * t79,
+            t766,
+            fma(
+                0.5 * t13,
+                t767,
+                0.5 * t14
+                    * (fma(-2.0 * t90, t120, fma(2.0, t123, fma(-2.0, t118, 2.0 * t117)))
+                        + t701),
+            ),
+        ),
+    );
+    let t149_f = fma(
+        0.5 * t14,
+        t768,
+        fma(
+            0.5 * t78,
+            t766,
+            fma(
+                0.5 * t13,
+                fma(-2.0 * t91, t121, fma(2.0, t123, fma(-2.0, t119, 2.0 * t118)))
+                    + t704,
+                0.5 * t14 * t767,
+            ),
+        ),
+    );
+    let t150_f = fma(
+        t87,
+        fma(t13, t762, t78 * t759),
+        fma(
+            t86,
+            fma(-t78, t761, fma(t79, t760, fma(t13, t765, t14 * t764))),
+            fma(
+                t85,
+                fma(t78, t762, fma(t13, t111 + t695, t14 * t763)),
+                t84 * fma(-t79, t762, fma(t13, t763, t14 * (t108 + t692))),
+            ),
+        ),
+    );
+    let t151_f = fma(
+        t14,
+        fma(-0.5 * t79, t769, t148_f),
+        fma(
+            t89,
+            fma(-t13, t760, t14 * t761),
+            fma(t88, fma(-t14, t762, t79 * t759), t150_f),
+        ),
+    );
+    let t152_f = fma(t138, t690, fma(t135, t694, fma(t134, t693, t133 * t692)));
+    let t153_f = fma(0.5, t720, fma(0.5, t719, fma(-t137, t691, t152_f)));
+    let t154_f = fma(-0.5, t729, fma(0.5, t728, fma(0.5, t721, t153_f)));
+    let t155_f = fma(0.5, t744, fma(-0.5, t739, fma(0.5, t738, t154_f)));
+    let t156_f = fma(t136, t691, fma(t135, t696, fma(t134, t695, t133 * t693)));
+    let t157_f = fma(0.5, t723, fma(0.5, t722, fma(-t138, t689, t156_f)));
+    let t158_f = fma(-0.5, t731, fma(0.5, t730, fma(0.5, t724, t157_f)));
+    let t159_f = fma(0.5, t746, fma(-0.5, t741, fma(0.5, t740, t158_f)));
+    let t160_f = fma(-0.5, t734, fma(t134, t691, fma(-t135, t690, t136 * t688)));
+    let t161_f = fma(-0.5, t736, fma(t135, t689, fma(-t133, t691, t137 * t688)));
+    let t162_f = fma(
+        fma(t79, t681, fma(t78, t680, fma(t13, t678, t14 * t677))),
+        v[3],
+        fma(
+            fma(
+                t79,
+                fma(-0.5, t753, fma(0.5, t752, fma(0.5, t737, t161_f))),
+                fma(
+                    t78,
+                    fma(-0.5, t751, fma(0.5, t750, fma(0.5, t735, t160_f))),
+                    fma(t13, fma(-0.5, t747, t159_f), t14 * fma(-0.5, t745, t155_f)),
+                ),
+            ),
+            v[2],
+            fma(
+                fma(
+                    t79,
+                    fma(-0.5 * t14, t766, 0.5 * t14 * t769),
+                    fma(
+                        t78,
+                        fma(-0.5 * t13, t769, 0.5 * t13 * t766),
+                        fma(t13, fma(0.5 * t78, t769, t149_f), t151_f),
+                    ),
+                ),
+                v[1],
+                fma(0.5, t777, t147_f) * v[0],
+            ),
+        ),
+    );
+    let t163_f = fma(t87, t716, fma(t86, t715, fma(t85, t714, t84 * t713)));
+    let t164_f = fma(t14, t754, fma(t89, t718, fma(t88, t717, t163_f)));
+    let t165_f = fma(t136, t716, fma(t135, t715, fma(t134, t714, t133 * t713)));
+    let t166_f = fma(t24, t754, fma(t138, t718, fma(t137, t717, t165_f)));
+    let t167_f = fma(t124, t757, fma(t32, t756, fma(t28, t755, t166_f)));
+    let t168_f = fma(-0.5, t657, fma(t183, t609, fma(-t184, t608, t188 * t607)));
+    let t169_f = fma(t124, t680, fma(t32, t679, fma(t28, t678, t24 * t677)));
+    let t170_f = fma(t124, t598, fma(t32, t597, fma(t28, t596, t24 * t595)));
+    let t171_f = fma(t124, t516, fma(t32, t515, fma(t28, t514, t24 * t513)));
+    let t172_f = fma(t124, t434, fma(t32, t433, fma(t28, t432, t24 * t431)));
+    let t173_f = fma(
+        fma(
+            t126,
+            fma(-0.5, t676, fma(0.5, t675, fma(0.5, t658, t168_f))),
+            fma(t125, t681, t169_f),
+        ),
+        v[3],
+        fma(
+            fma(
+                t126,
+                fma(
+                    0.5 * t28,
+                    t710,
+                    fma(-0.5 * t24, t711, fma(-0.5 * t28, t698, 0.5 * t24 * t699)),
+                ),
+                fma(t125, t758, t167_f),
+            ),
+            v[2],
+            fma(
+                fma(t79, t758, fma(t78, t757, fma(t13, t755, t164_f))),
+                v[1],
+                t756 * v[0],
+            ),
+        ),
+    );
+    let t174_f = fma(t87, t635, fma(t86, t634, fma(t85, t633, t84 * t632)));
+    let t175_f = fma(t14, t682, fma(t89, t637, fma(t88, t636, t174_f)));
+    let t176_f = fma(t136, t635, fma(t135, t634, fma(t134, t633, t133 * t632)));
+    let t177_f = fma(t24, t682, fma(t138, t637, fma(t137, t636, t176_f)));
+    let t178_f = fma(t124, t685, fma(t32, t684, fma(t28, t683, t177_f)));
+    let t179_f = fma(t186, t635, fma(t185, t634, fma(t184, t633, t183 * t632)));
+    let t180_f = fma(t36, t682, fma(t188, t637, fma(t187, t636, t179_f)));
+    let t181_f = fma(t174, t685, fma(t44, t684, fma(t40, t683, t180_f)));
+    let t182_f = fma(t174, t598, fma(t44, t597, fma(t40, t596, t36 * t595)));
+    let t183_f = fma(t174, t516, fma(t44, t515, fma(t40, t514, t36 * t513)));
+    let t184_f = fma(t174, t434, fma(t44, t433, fma(t40, t432, t36 * t431)));
+    let t185_f = fma(
+        fma(t176, t687, fma(t175, t686, t181_f)),
+        v[3],
+        fma(
+            fma(t126, t687, fma(t125, t686, t178_f)),
+            v[2],
+            fma(
+                fma(t79, t686, fma(t78, t685, fma(t13, t683, t175_f))),
+                v[1],
+                t684 * v[0],
+            ),
+        ),
+    );
+    let t186_f = fma(t87, t553, fma(t86, t552, fma(t85, t551, t84 * t550)));
+    let t187_f = fma(t14, t601, fma(t89, t555, fma(t88, t554, t186_f)));
+    let t188_f = fma(t136, t553, fma(t135, t552, fma(t134, t551, t133 * t550)));
+    let t189_f = fma(t24, t601, fma(t138, t555, fma(t137, t554, t188_f)));
+    let t190_f = fma(t124, t604, fma(t32, t603, fma(t28, t602, t189_f)));
+    let t191_f = fma(t186, t553, fma(t185, t552, fma(t184, t551, t183 * t550)));
+    let t192_f = fma(t36, t601, fma(t188, t555, fma(t187, t554, t191_f)));
+    let t193_f = fma(t174, t604, fma(t44, t603, fma(t40, t602, t192_f)));
+    let t194_f = fma(t236, t553, fma(t235, t552, fma(t234, t551, t233 * t550)));
+    let t195_f = fma(t35, t601, fma(t238, t555, fma(t237, t554, t194_f)));
+    let t196_f = fma(t224, t604, fma(t43, t603, fma(t39, t602, t195_f)));
+    let t197_f = fma(t224, t516, fma(t43, t515, fma(t39, t514, t35 * t513)));
+    let t198_f = fma(t224, t434, fma(t43, t433, fma(t39, t432, t35 * t431)));
+    let t199_f = fma(
+        fma(t176, t606, fma(t175, t605, t193_f)),
+        v[3],
+        fma(
+            fma(t126, t606, fma(t125, t605, t190_f)),
+            v[2],
+            fma(
+                fma(t79, t605, fma(t78, t604, fma(t13, t602, t187_f))),
+                v[1],
+                t603 * v[0],
+            ),
+        ),
+    );
+    let t200_f = fma(t87, t471, fma(t86, t470, fma(t85, t469, t84 * t468)));
+    let t201_f = fma(t14, t519, fma(t89, t473, fma(t88, t472, t200_f)));
+    let t202_f = fma(t136, t471, fma(t135, t470, fma(t134, t469, t133 * t468)));
+    let t203_f = fma(t24, t519, fma(t138, t473, fma(t137, t472, t202_f)));
+    let t204_f = fma(t124, t522, fma(t32, t521, fma(t28, t520, t203_f)));
+    let t205_f = fma(t186, t471, fma(t185, t470, fma(t184, t469, t183 * t468)));
+    let t206_f = fma(t36, t519, fma(t188, t473, fma(t187, t472, t205_f)));
+    let t207_f = fma(t174, t522, fma(t44, t521, fma(t40, t520, t206_f)));
+    let t208_f = fma(t236, t471, fma(t235, t470, fma(t234, t469, t233 * t468)));
+    let t209_f = fma(t35, t519, fma(t238, t473, fma(t237, t472, t208_f)));
+    let t210_f = fma(t224, t522, fma(t43, t521, fma(t39, t520, t209_f)));
+    let t211_f = fma(t286, t471, fma(t285, t470, fma(t284, t469, t283 * t468)));
+    let t212_f = fma(t57, t519, fma(t288, t473, fma(t287, t472, t211_f)));
+    let t213_f = fma(t274, t522, fma(t63, t521, fma(t60, t520, t212_f)));
+    let t214_f = fma(t274, t434, fma(t63, t433, fma(t60, t432, t57 * t431)));
+    let t215_f = fma(
+        fma(t176, t524, fma(t175, t523, t207_f)),
+        v[3],
+        fma(
+            fma(t126, t524, fma(t125, t523, t204_f)),
+            v[2],
+            fma(
+                fma(t79, t523, fma(t78, t522, fma(t13, t520, t201_f))),
+                v[1],
+                t521 * v[0],
+            ),
+        ),
+    );
+    let t216_f = fma(t87, t389, fma(t86, t388, fma(t85, t387, t84 * t386)));
+    let t217_f = fma(t14, t437, fma(t89, t391, fma(t88, t390, t216_f)));
+    let t218_f = fma(t136, t389, fma(t135, t388, fma(t134, t387, t133 * t386)));
+    let t219_f = fma(t24, t437, fma(t138, t391, fma(t137, t390, t218_f)));
+    let t220_f = fma(t124, t440, fma(t32, t439, fma(t28, t438, t219_f)));
+    let t221_f = fma(t186, t389, fma(t185, t388, fma(t184, t387, t183 * t386)));
+    let t222_f = fma(t36, t437, fma(t188, t391, fma(t187, t390, t221_f)));
+    let t223_f = fma(t174, t440, fma(t44, t439, fma(t40, t438, t222_f)));
+    let t224_f = fma(t236, t389, fma(t235, t388, fma(t234, t387, t233 * t386)));
+    let t225_f = fma(t35, t437, fma(t238, t391, fma(t237, t390, t224_f)));
+    let t226_f = fma(t224, t440, fma(t43, t439, fma(t39, t438, t225_f)));
+    let t227_f = fma(t286, t389, fma(t285, t388, fma(t284, t387, t283 * t386)));
+    let t228_f = fma(t57, t437, fma(t288, t391, fma(t287, t390, t227_f)));
+    let t229_f = fma(t274, t440, fma(t63, t439, fma(t60, t438, t228_f)));
+    let t230_f = fma(
+        fma(t176, t442, fma(t175, t441, t223_f)),
+        v[3],
+        fma(
+            fma(t126, t442, fma(t125, t441, t220_f)),
+            v[2],
+            fma(
+                fma(t79, t441, fma(t78, t440, fma(t13, t438, t217_f))),
+                v[1],
+                t439 * v[0],
+            ),
+        ),
+    );
     [
-        (0.5
-            * (2.0 * p.m1 * (t76 * (-dq1 * t77) + t77 * (dq1 * t76))
-                + ((2.0 * t119 - 2.0 * t117 + 2.0 * t123 - 2.0 * t92 * t122) + t706)))
-            * v[0]
-            + (t84 * t764 + t85 * t765 + t86 * (t113 + t697) + t88 * t760 - t87 * t761
-                + 0.5 * t770 + 0.5 * t771 + 0.5 * t772 - 0.5 * t773 + 0.5 * t774
-                - 0.5 * t775 + 0.5 * t776 - 0.5 * t777) * v[1]
-            + (t133 * t694 + t134 * t696 + t135 * t697 + t137 * t689 - t136 * t690
-                + 0.5 * t725 + 0.5 * t726 + 0.5 * t727 + 0.5 * t732 - 0.5 * t733
-                + 0.5 * t742 - 0.5 * t743 + 0.5 * t748 - 0.5 * t749) * v[2] + t679 * v[3]
-            + t597 * v[4] + t515 * v[5] + t433 * v[6],
-        (0.5 * t770 + 0.5 * t771 + 0.5 * t772 - 0.5 * t773 - 0.5 * t774 + 0.5 * t775
-            - 0.5 * t776 + 0.5 * t777) * v[0]
-            + (t84 * (t14 * (t108 + t692) + t13 * t763 - t79 * t762)
-                + t85 * (t14 * t763 + t13 * (t111 + t695) + t78 * t762)
-                + t86 * (t14 * t764 + t13 * t765 + t79 * t760 - t78 * t761)
-                + t87 * (t78 * t759 + t13 * t762) + t88 * (t79 * t759 - t14 * t762)
-                + t89 * (t14 * t761 - t13 * t760)
-                + t14
-                    * (0.5 * t14
-                        * ((2.0 * t117 - 2.0 * t118 + 2.0 * t123 - 2.0 * t90 * t120)
-                            + t701) + 0.5 * t13 * t767 - 0.5 * t79 * t766
-                        - 0.5 * t13 * t768 - 0.5 * t79 * t769)
-                + t13
-                    * (0.5 * t14 * t767
-                        + 0.5 * t13
-                            * ((2.0 * t118 - 2.0 * t119 + 2.0 * t123 - 2.0 * t91 * t121)
-                                + t704) + 0.5 * t78 * t766 + 0.5 * t14 * t768
-                        + 0.5 * t78 * t769) + t78 * (0.5 * t13 * t766 - 0.5 * t13 * t769)
-                + t79 * (0.5 * t14 * t769 - 0.5 * t14 * t766)) * v[1]
-            + (t14
-                * (t133 * t692 + t134 * t693 + t135 * t694 + t138 * t690 - t137 * t691
-                    + 0.5 * t719 + 0.5 * t720 + 0.5 * t721 + 0.5 * t728 - 0.5 * t729
-                    + 0.5 * t738 - 0.5 * t739 + 0.5 * t744 - 0.5 * t745)
-                + t13
-                    * (t133 * t693 + t134 * t695 + t135 * t696 + t136 * t691
-                        - t138 * t689 + 0.5 * t722 + 0.5 * t723 + 0.5 * t724 + 0.5 * t730
-                        - 0.5 * t731 + 0.5 * t740 - 0.5 * t741 + 0.5 * t746 - 0.5 * t747)
-                + t78
-                    * (t136 * t688 - t135 * t690 + t134 * t691 - 0.5 * t734 + 0.5 * t735
-                        + 0.5 * t750 - 0.5 * t751)
-                + t79
-                    * (t137 * t688 - t133 * t691 + t135 * t689 - 0.5 * t736 + 0.5 * t737
-                        + 0.5 * t752 - 0.5 * t753)) * v[2]
-            + (t14 * t677 + t13 * t678 + t78 * t680 + t79 * t681) * v[3]
-            + (t14 * t595 + t13 * t596 + t78 * t598 + t79 * t599) * v[4]
-            + (t14 * t513 + t13 * t514 + t78 * t516 + t79 * t517) * v[5]
-            + (t14 * t431 + t13 * t432 + t78 * t434 + t79 * t435) * v[6],
-        t756 * v[0]
-            + (t84 * t713 + t85 * t714 + t86 * t715 + t87 * t716 + t88 * t717
-                + t89 * t718 + t14 * t754 + t13 * t755 + t78 * t757 + t79 * t758) * v[1]
-            + (t133 * t713 + t134 * t714 + t135 * t715 + t136 * t716 + t137 * t717
-                + t138 * t718 + t24 * t754 + t28 * t755 + t32 * t756 + t124 * t757
-                + t125 * t758
-                + t126
-                    * (0.5 * t24 * t699 - 0.5 * t28 * t698 - 0.5 * t24 * t711
-                        + 0.5 * t28 * t710)) * v[2]
-            + (t24 * t677 + t28 * t678 + t32 * t679 + t124 * t680 + t125 * t681
-                + t126
-                    * (t188 * t607 - t184 * t608 + t183 * t609 - 0.5 * t657 + 0.5 * t658
-                        + 0.5 * t675 - 0.5 * t676)) * v[3]
-            + (t24 * t595 + t28 * t596 + t32 * t597 + t124 * t598 + t125 * t599
-                + t126 * t600) * v[4]
-            + (t24 * t513 + t28 * t514 + t32 * t515 + t124 * t516 + t125 * t517
-                + t126 * t518) * v[5]
-            + (t24 * t431 + t28 * t432 + t32 * t433 + t124 * t434 + t125 * t435
-                + t126 * t436) * v[6],
-        t684 * v[0]
-            + (t84 * t632 + t85 * t633 + t86 * t634 + t87 * t635 + t88 * t636
-                + t89 * t637 + t14 * t682 + t13 * t683 + t78 * t685 + t79 * t686) * v[1]
-            + (t133 * t632 + t134 * t633 + t135 * t634 + t136 * t635 + t137 * t636
-                + t138 * t637 + t24 * t682 + t28 * t683 + t32 * t684 + t124 * t685
-                + t125 * t686 + t126 * t687) * v[2]
-            + (t183 * t632 + t184 * t633 + t185 * t634 + t186 * t635 + t187 * t636
-                + t188 * t637 + t36 * t682 + t40 * t683 + t44 * t684 + t174 * t685
-                + t175 * t686 + t176 * t687) * v[3]
-            + (t36 * t595 + t40 * t596 + t44 * t597 + t174 * t598 + t175 * t599
-                + t176 * t600) * v[4]
-            + (t36 * t513 + t40 * t514 + t44 * t515 + t174 * t516 + t175 * t517
-                + t176 * t518) * v[5]
-            + (t36 * t431 + t40 * t432 + t44 * t433 + t174 * t434 + t175 * t435
-                + t176 * t436) * v[6],
-        t603 * v[0]
-            + (t84 * t550 + t85 * t551 + t86 * t552 + t87 * t553 + t88 * t554
-                + t89 * t555 + t14 * t601 + t13 * t602 + t78 * t604 + t79 * t605) * v[1]
-            + (t133 * t550 + t134 * t551 + t135 * t552 + t136 * t553 + t137 * t554
-                + t138 * t555 + t24 * t601 + t28 * t602 + t32 * t603 + t124 * t604
-                + t125 * t605 + t126 * t606) * v[2]
-            + (t183 * t550 + t184 * t551 + t185 * t552 + t186 * t553 + t187 * t554
-                + t188 * t555 + t36 * t601 + t40 * t602 + t44 * t603 + t174 * t604
-                + t175 * t605 + t176 * t606) * v[3]
-            + (t233 * t550 + t234 * t551 + t235 * t552 + t236 * t553 + t237 * t554
-                + t238 * t555 + t35 * t601 + t39 * t602 + t43 * t603 + t224 * t604
-                + t225 * t605 + t226 * t606) * v[4]
-            + (t35 * t513 + t39 * t514 + t43 * t515 + t224 * t516 + t225 * t517
-                + t226 * t518) * v[5]
-            + (t35 * t431 + t39 * t432 + t43 * t433 + t224 * t434 + t225 * t435
-                + t226 * t436) * v[6],
-        t521 * v[0]
-            + (t84 * t468 + t85 * t469 + t86 * t470 + t87 * t471 + t88 * t472
-                + t89 * t473 + t14 * t519 + t13 * t520 + t78 * t522 + t79 * t523) * v[1]
-            + (t133 * t468 + t134 * t469 + t135 * t470 + t136 * t471 + t137 * t472
-                + t138 * t473 + t24 * t519 + t28 * t520 + t32 * t521 + t124 * t522
-                + t125 * t523 + t126 * t524) * v[2]
-            + (t183 * t468 + t184 * t469 + t185 * t470 + t186 * t471 + t187 * t472
-                + t188 * t473 + t36 * t519 + t40 * t520 + t44 * t521 + t174 * t522
-                + t175 * t523 + t176 * t524) * v[3]
-            + (t233 * t468 + t234 * t469 + t235 * t470 + t236 * t471 + t237 * t472
-                + t238 * t473 + t35 * t519 + t39 * t520 + t43 * t521 + t224 * t522
-                + t225 * t523 + t226 * t524) * v[4]
-            + (t283 * t468 + t284 * t469 + t285 * t470 + t286 * t471 + t287 * t472
-                + t288 * t473 + t57 * t519 + t60 * t520 + t63 * t521 + t274 * t522
-                + t275 * t523 + t276 * t524) * v[5]
-            + (t57 * t431 + t60 * t432 + t63 * t433 + t274 * t434 + t275 * t435
-                + t276 * t436) * v[6],
-        t439 * v[0]
-            + (t84 * t386 + t85 * t387 + t86 * t388 + t87 * t389 + t88 * t390
-                + t89 * t391 + t14 * t437 + t13 * t438 + t78 * t440 + t79 * t441) * v[1]
-            + (t133 * t386 + t134 * t387 + t135 * t388 + t136 * t389 + t137 * t390
-                + t138 * t391 + t24 * t437 + t28 * t438 + t32 * t439 + t124 * t440
-                + t125 * t441 + t126 * t442) * v[2]
-            + (t183 * t386 + t184 * t387 + t185 * t388 + t186 * t389 + t187 * t390
-                + t188 * t391 + t36 * t437 + t40 * t438 + t44 * t439 + t174 * t440
-                + t175 * t441 + t176 * t442) * v[3]
-            + (t233 * t386 + t234 * t387 + t235 * t388 + t236 * t389 + t237 * t390
-                + t238 * t391 + t35 * t437 + t39 * t438 + t43 * t439 + t224 * t440
-                + t225 * t441 + t226 * t442) * v[4]
-            + (t283 * t386 + t284 * t387 + t285 * t388 + t286 * t389 + t287 * t390
-                + t288 * t391 + t57 * t437 + t60 * t438 + t63 * t439 + t274 * t440
-                + t275 * t441 + t276 * t442) * v[5],
+        fma(t433, v[6], fma(t515, v[5], fma(t597, v[4], t145_f))),
+        fma(
+            fma(t79, t435, fma(t78, t434, fma(t13, t432, t14 * t431))),
+            v[6],
+            fma(
+                fma(t79, t517, fma(t78, t516, fma(t13, t514, t14 * t513))),
+                v[5],
+                fma(
+                    fma(t79, t599, fma(t78, t598, fma(t13, t596, t14 * t595))),
+                    v[4],
+                    t162_f,
+                ),
+            ),
+        ),
+        fma(
+            fma(t126, t436, fma(t125, t435, t172_f)),
+            v[6],
+            fma(
+                fma(t126, t518, fma(t125, t517, t171_f)),
+                v[5],
+                fma(fma(t126, t600, fma(t125, t599, t170_f)), v[4], t173_f),
+            ),
+        ),
+        fma(
+            fma(t176, t436, fma(t175, t435, t184_f)),
+            v[6],
+            fma(
+                fma(t176, t518, fma(t175, t517, t183_f)),
+                v[5],
+                fma(fma(t176, t600, fma(t175, t599, t182_f)), v[4], t185_f),
+            ),
+        ),
+        fma(
+            fma(t226, t436, fma(t225, t435, t198_f)),
+            v[6],
+            fma(
+                fma(t226, t518, fma(t225, t517, t197_f)),
+                v[5],
+                fma(fma(t226, t606, fma(t225, t605, t196_f)), v[4], t199_f),
+            ),
+        ),
+        fma(
+            fma(t276, t436, fma(t275, t435, t214_f)),
+            v[6],
+            fma(
+                fma(t276, t524, fma(t275, t523, t213_f)),
+                v[5],
+                fma(fma(t226, t524, fma(t225, t523, t210_f)), v[4], t215_f),
+            ),
+        ),
+        fma(
+            fma(t276, t442, fma(t275, t441, t229_f)),
+            v[5],
+            fma(fma(t226, t442, fma(t225, t441, t226_f)), v[4], t230_f),
+        ),
     ]
 }
 /// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
@@ -2867,311 +3481,476 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
     let t19 = -t2 * t15;
     let t20 = -t2;
     let t21 = -t1;
-    let t22 = t3 * t16 + t4 * t14;
-    let t23 = t3 * t14 - t4 * t16;
+    let t22 = fma(t4, t14, t3 * t16);
+    let t23 = fma(-t4, t16, t3 * t14);
     let t24 = -t17;
     let t25 = p.o3y * t17;
-    let t26 = t3 * t18 + t4 * t13;
-    let t27 = t3 * t13 - t4 * t18;
+    let t26 = fma(t4, t13, t3 * t18);
+    let t27 = fma(-t4, t18, t3 * t13);
     let t28 = -t19;
     let t29 = p.o3y * t19;
     let t30 = t3 * t20;
     let t31 = -t4 * t20;
     let t32 = -t21;
-    let t33 = p.o1z + p.o3y * t21;
-    let t34 = t5 * t22 + t6 * t24;
-    let t35 = t5 * t24 - t6 * t22;
+    let t33 = fma(p.o3y, t21, p.o1z);
+    let t34 = fma(t6, t24, t5 * t22);
+    let t35 = fma(-t6, t22, t5 * t24);
     let t36 = -t23;
-    let t37 = t25 + p.o4x * t22;
-    let t38 = t5 * t26 + t6 * t28;
-    let t39 = t5 * t28 - t6 * t26;
+    let t37 = fma(p.o4x, t22, t25);
+    let t38 = fma(t6, t28, t5 * t26);
+    let t39 = fma(-t6, t26, t5 * t28);
     let t40 = -t27;
-    let t41 = t29 + p.o4x * t26;
-    let t42 = t5 * t30 + t6 * t32;
-    let t43 = t5 * t32 - t6 * t30;
+    let t41 = fma(p.o4x, t26, t29);
+    let t42 = fma(t6, t32, t5 * t30);
+    let t43 = fma(-t6, t30, t5 * t32);
     let t44 = -t31;
-    let t45 = t33 + p.o4x * t30;
-    let t46 = t7 * t34 - t8 * t36;
-    let t47 = -t8 * t34 - t7 * t36;
-    let t48 = t37 + p.o5x * t34 + p.o5y * t35;
-    let t49 = t7 * t38 - t8 * t40;
-    let t50 = -t8 * t38 - t7 * t40;
-    let t51 = t41 + p.o5x * t38 + p.o5y * t39;
-    let t52 = t7 * t42 - t8 * t44;
-    let t53 = -t8 * t42 - t7 * t44;
-    let t54 = t45 + p.o5x * t42 + p.o5y * t43;
-    let t55 = t9 * t46 + t10 * t35;
-    let t56 = t9 * t35 - t10 * t46;
+    let t45 = fma(p.o4x, t30, t33);
+    let t46 = fma(-t8, t36, t7 * t34);
+    let t47 = fma(-t7, t36, -t8 * t34);
+    let t48 = fma(p.o5y, t35, fma(p.o5x, t34, t37));
+    let t49 = fma(-t8, t40, t7 * t38);
+    let t50 = fma(-t7, t40, -t8 * t38);
+    let t51 = fma(p.o5y, t39, fma(p.o5x, t38, t41));
+    let t52 = fma(-t8, t44, t7 * t42);
+    let t53 = fma(-t7, t44, -t8 * t42);
+    let t54 = fma(p.o5y, t43, fma(p.o5x, t42, t45));
+    let t55 = fma(t10, t35, t9 * t46);
+    let t56 = fma(-t10, t46, t9 * t35);
     let t57 = -t47;
-    let t58 = t9 * t49 + t10 * t39;
-    let t59 = t9 * t39 - t10 * t49;
+    let t58 = fma(t10, t39, t9 * t49);
+    let t59 = fma(-t10, t49, t9 * t39);
     let t60 = -t50;
-    let t61 = t9 * t52 + t10 * t43;
-    let t62 = t9 * t43 - t10 * t52;
+    let t61 = fma(t10, t43, t9 * t52);
+    let t62 = fma(-t10, t52, t9 * t43);
     let t63 = -t53;
-    let t64 = t11 * t55 + t12 * t57;
-    let t65 = t11 * t57 - t12 * t55;
+    let t64 = fma(t12, t57, t11 * t55);
+    let t65 = fma(-t12, t55, t11 * t57);
     let t66 = -t56;
-    let t67 = t48 + p.o7x * t55;
-    let t68 = t11 * t58 + t12 * t60;
-    let t69 = t11 * t60 - t12 * t58;
+    let t67 = fma(p.o7x, t55, t48);
+    let t68 = fma(t12, t60, t11 * t58);
+    let t69 = fma(-t12, t58, t11 * t60);
     let t70 = -t59;
-    let t71 = t51 + p.o7x * t58;
-    let t72 = t11 * t61 + t12 * t63;
-    let t73 = t11 * t63 - t12 * t61;
+    let t71 = fma(p.o7x, t58, t51);
+    let t72 = fma(t12, t63, t11 * t61);
+    let t73 = fma(-t12, t61, t11 * t63);
     let t74 = -t62;
-    let t75 = t54 + p.o7x * t61;
-    let t76 = t11 * (p.i7yz - p.m7 * p.c7y * p.c7z)
-        + t12 * (p.i7xz - p.m7 * p.c7x * p.c7z);
-    let t77 = p.c1x * t13 + p.c1y * t14;
-    let t78 = p.c1x * t15 + p.c1y * t13;
+    let t75 = fma(p.o7x, t61, t54);
+    let t76 = fma(
+        t12,
+        fma(-p.m7 * p.c7x, p.c7z, p.i7xz),
+        t11 * fma(-p.m7 * p.c7y, p.c7z, p.i7yz),
+    );
+    let t77 = fma(p.c1y, t14, p.c1x * t13);
+    let t78 = fma(p.c1y, t13, p.c1x * t15);
     let t79 = p.o1z + p.c1z;
     let t80 = -p.o1z * t13;
     let t81 = p.o1z * t14;
-    let t82 = p.c2x * t16 + p.c2y * t17 + p.c2z * t14;
-    let t83 = p.c2x * t18 + p.c2y * t19 + p.c2z * t13;
-    let t84 = p.o1z + p.c2x * t20 + p.c2y * t21;
-    let t85 = p.i2xx * t16 + p.i2xy * t17 + p.i2xz * t14;
-    let t86 = p.i2xy * t16 + p.i2yy * t17 + p.i2yz * t14;
-    let t87 = p.i2xz * t16 + p.i2yz * t17 + p.i2zz * t14;
-    let t88 = p.i2xx * t18 + p.i2xy * t19 + p.i2xz * t13;
-    let t89 = p.i2xy * t18 + p.i2yy * t19 + p.i2yz * t13;
+    let t82 = fma(p.c2z, t14, fma(p.c2y, t17, p.c2x * t16));
+    let t83 = fma(p.c2z, t13, fma(p.c2y, t19, p.c2x * t18));
+    let t84 = fma(p.c2y, t21, fma(p.c2x, t20, p.o1z));
+    let t85 = fma(p.i2xz, t14, fma(p.i2xy, t17, p.i2xx * t16));
+    let t86 = fma(p.i2yz, t14, fma(p.i2yy, t17, p.i2xy * t16));
+    let t87 = fma(p.i2zz, t14, fma(p.i2yz, t17, p.i2xz * t16));
+    let t88 = fma(p.i2xz, t13, fma(p.i2xy, t19, p.i2xx * t18));
+    let t89 = fma(p.i2yz, t13, fma(p.i2yy, t19, p.i2xy * t18));
     let t90 = p.m2 * t82;
     let t91 = p.m2 * t83;
     let t92 = p.m2 * t84;
-    let t93 = p.m2 * (t82 * t82 + t83 * t83 + t84 * t84);
-    let t94 = t29 * t32 - t28 * t33;
-    let t95 = t24 * t33 - t25 * t32;
-    let t96 = t25 * t28 - t24 * t29;
-    let t97 = t25 + p.c3x * t22 + p.c3y * t23 + p.c3z * t24;
-    let t98 = t29 + p.c3x * t26 + p.c3y * t27 + p.c3z * t28;
-    let t99 = t33 + p.c3x * t30 + p.c3y * t31 + p.c3z * t32;
-    let t100 = p.i3xx * t22 + p.i3xy * t23 + p.i3xz * t24;
-    let t101 = p.i3xy * t22 + p.i3yy * t23 + p.i3yz * t24;
-    let t102 = p.i3xz * t22 + p.i3yz * t23 + p.i3zz * t24;
-    let t103 = p.i3xx * t26 + p.i3xy * t27 + p.i3xz * t28;
-    let t104 = p.i3xy * t26 + p.i3yy * t27 + p.i3yz * t28;
-    let t105 = p.i3xz * t26 + p.i3yz * t27 + p.i3zz * t28;
+    let t93 = p.m2 * fma(t84, t84, fma(t83, t83, t82 * t82));
+    let t94 = fma(-t28, t33, t29 * t32);
+    let t95 = fma(-t25, t32, t24 * t33);
+    let t96 = fma(-t24, t29, t25 * t28);
+    let t97 = fma(p.c3z, t24, fma(p.c3y, t23, fma(p.c3x, t22, t25)));
+    let t98 = fma(p.c3z, t28, fma(p.c3y, t27, fma(p.c3x, t26, t29)));
+    let t99 = fma(p.c3z, t32, fma(p.c3y, t31, fma(p.c3x, t30, t33)));
+    let t100 = fma(p.i3xz, t24, fma(p.i3xy, t23, p.i3xx * t22));
+    let t101 = fma(p.i3yz, t24, fma(p.i3yy, t23, p.i3xy * t22));
+    let t102 = fma(p.i3zz, t24, fma(p.i3yz, t23, p.i3xz * t22));
+    let t103 = fma(p.i3xz, t28, fma(p.i3xy, t27, p.i3xx * t26));
+    let t104 = fma(p.i3yz, t28, fma(p.i3yy, t27, p.i3xy * t26));
+    let t105 = fma(p.i3zz, t28, fma(p.i3yz, t27, p.i3xz * t26));
     let t106 = p.m3 * t97;
     let t107 = p.m3 * t98;
     let t108 = p.m3 * t99;
-    let t109 = p.m3 * (t97 * t97 + t98 * t98 + t99 * t99);
-    let t110 = t41 * t44 - t40 * t45;
-    let t111 = t36 * t45 - t37 * t44;
-    let t112 = t37 * t40 - t36 * t41;
-    let t113 = t37 + p.c4x * t34 + p.c4y * t35 + p.c4z * t36;
-    let t114 = t41 + p.c4x * t38 + p.c4y * t39 + p.c4z * t40;
-    let t115 = t45 + p.c4x * t42 + p.c4y * t43 + p.c4z * t44;
-    let t116 = p.i4xx * t34 + p.i4xy * t35 + p.i4xz * t36;
-    let t117 = p.i4xy * t34 + p.i4yy * t35 + p.i4yz * t36;
-    let t118 = p.i4xz * t34 + p.i4yz * t35 + p.i4zz * t36;
-    let t119 = p.i4xx * t38 + p.i4xy * t39 + p.i4xz * t40;
-    let t120 = p.i4xy * t38 + p.i4yy * t39 + p.i4yz * t40;
-    let t121 = p.i4xz * t38 + p.i4yz * t39 + p.i4zz * t40;
+    let t109 = p.m3 * fma(t99, t99, fma(t98, t98, t97 * t97));
+    let t110 = fma(-t40, t45, t41 * t44);
+    let t111 = fma(-t37, t44, t36 * t45);
+    let t112 = fma(-t36, t41, t37 * t40);
+    let t113 = fma(p.c4z, t36, fma(p.c4y, t35, fma(p.c4x, t34, t37)));
+    let t114 = fma(p.c4z, t40, fma(p.c4y, t39, fma(p.c4x, t38, t41)));
+    let t115 = fma(p.c4z, t44, fma(p.c4y, t43, fma(p.c4x, t42, t45)));
+    let t116 = fma(p.i4xz, t36, fma(p.i4xy, t35, p.i4xx * t34));
+    let t117 = fma(p.i4yz, t36, fma(p.i4yy, t35, p.i4xy * t34));
+    let t118 = fma(p.i4zz, t36, fma(p.i4yz, t35, p.i4xz * t34));
+    let t119 = fma(p.i4xz, t40, fma(p.i4xy, t39, p.i4xx * t38));
+    let t120 = fma(p.i4yz, t40, fma(p.i4yy, t39, p.i4xy * t38));
+    let t121 = fma(p.i4zz, t40, fma(p.i4yz, t39, p.i4xz * t38));
     let t122 = p.m4 * t113;
     let t123 = p.m4 * t114;
     let t124 = p.m4 * t115;
-    let t125 = p.m4 * (t113 * t113 + t114 * t114 + t115 * t115);
-    let t126 = t43 * t51 - t39 * t54;
-    let t127 = t35 * t54 - t43 * t48;
-    let t128 = t39 * t48 - t35 * t51;
-    let t129 = t48 + p.c5x * t46 + p.c5y * t47 + p.c5z * t35;
-    let t130 = t51 + p.c5x * t49 + p.c5y * t50 + p.c5z * t39;
-    let t131 = t54 + p.c5x * t52 + p.c5y * t53 + p.c5z * t43;
-    let t132 = p.i5xx * t46 + p.i5xy * t47 + p.i5xz * t35;
-    let t133 = p.i5xy * t46 + p.i5yy * t47 + p.i5yz * t35;
-    let t134 = p.i5xz * t46 + p.i5yz * t47 + p.i5zz * t35;
-    let t135 = p.i5xx * t49 + p.i5xy * t50 + p.i5xz * t39;
-    let t136 = p.i5xy * t49 + p.i5yy * t50 + p.i5yz * t39;
-    let t137 = p.i5xz * t49 + p.i5yz * t50 + p.i5zz * t39;
+    let t125 = p.m4 * fma(t115, t115, fma(t114, t114, t113 * t113));
+    let t126 = fma(-t39, t54, t43 * t51);
+    let t127 = fma(-t43, t48, t35 * t54);
+    let t128 = fma(-t35, t51, t39 * t48);
+    let t129 = fma(p.c5z, t35, fma(p.c5y, t47, fma(p.c5x, t46, t48)));
+    let t130 = fma(p.c5z, t39, fma(p.c5y, t50, fma(p.c5x, t49, t51)));
+    let t131 = fma(p.c5z, t43, fma(p.c5y, t53, fma(p.c5x, t52, t54)));
+    let t132 = fma(p.i5xz, t35, fma(p.i5xy, t47, p.i5xx * t46));
+    let t133 = fma(p.i5yz, t35, fma(p.i5yy, t47, p.i5xy * t46));
+    let t134 = fma(p.i5zz, t35, fma(p.i5yz, t47, p.i5xz * t46));
+    let t135 = fma(p.i5xz, t39, fma(p.i5xy, t50, p.i5xx * t49));
+    let t136 = fma(p.i5yz, t39, fma(p.i5yy, t50, p.i5xy * t49));
+    let t137 = fma(p.i5zz, t39, fma(p.i5yz, t50, p.i5xz * t49));
     let t138 = p.m5 * t129;
     let t139 = p.m5 * t130;
     let t140 = p.m5 * t131;
-    let t141 = p.m5 * (t129 * t129 + t130 * t130 + t131 * t131);
-    let t142 = t51 * t63 - t54 * t60;
-    let t143 = t54 * t57 - t48 * t63;
-    let t144 = t48 * t60 - t51 * t57;
-    let t145 = t48 + p.c6x * t55 + p.c6y * t56 + p.c6z * t57;
-    let t146 = t51 + p.c6x * t58 + p.c6y * t59 + p.c6z * t60;
-    let t147 = t54 + p.c6x * t61 + p.c6y * t62 + p.c6z * t63;
-    let t148 = p.i6xx * t55 + p.i6xy * t56 + p.i6xz * t57;
-    let t149 = p.i6xy * t55 + p.i6yy * t56 + p.i6yz * t57;
-    let t150 = p.i6xz * t55 + p.i6yz * t56 + p.i6zz * t57;
-    let t151 = p.i6xx * t58 + p.i6xy * t59 + p.i6xz * t60;
-    let t152 = p.i6xy * t58 + p.i6yy * t59 + p.i6yz * t60;
-    let t153 = p.i6xz * t58 + p.i6yz * t59 + p.i6zz * t60;
+    let t141 = p.m5 * fma(t131, t131, fma(t130, t130, t129 * t129));
+    let t142 = fma(-t54, t60, t51 * t63);
+    let t143 = fma(-t48, t63, t54 * t57);
+    let t144 = fma(-t51, t57, t48 * t60);
+    let t145 = fma(p.c6z, t57, fma(p.c6y, t56, fma(p.c6x, t55, t48)));
+    let t146 = fma(p.c6z, t60, fma(p.c6y, t59, fma(p.c6x, t58, t51)));
+    let t147 = fma(p.c6z, t63, fma(p.c6y, t62, fma(p.c6x, t61, t54)));
+    let t148 = fma(p.i6xz, t57, fma(p.i6xy, t56, p.i6xx * t55));
+    let t149 = fma(p.i6yz, t57, fma(p.i6yy, t56, p.i6xy * t55));
+    let t150 = fma(p.i6zz, t57, fma(p.i6yz, t56, p.i6xz * t55));
+    let t151 = fma(p.i6xz, t60, fma(p.i6xy, t59, p.i6xx * t58));
+    let t152 = fma(p.i6yz, t60, fma(p.i6yy, t59, p.i6xy * t58));
+    let t153 = fma(p.i6zz, t60, fma(p.i6yz, t59, p.i6xz * t58));
     let t154 = p.m6 * t145;
     let t155 = p.m6 * t146;
     let t156 = p.m6 * t147;
-    let t157 = p.m6 * (t145 * t145 + t146 * t146 + t147 * t147);
-    let t158 = t71 * t74 - t70 * t75;
-    let t159 = t66 * t75 - t67 * t74;
-    let t160 = t67 * t70 - t66 * t71;
-    let t161 = t67 + p.c7x * t64 + p.c7y * t65 + p.c7z * t66;
-    let t162 = t71 + p.c7x * t68 + p.c7y * t69 + p.c7z * t70;
-    let t163 = t75 + p.c7x * t72 + p.c7y * t73 + p.c7z * t74;
-    let t164 = p.i7xx * t64 + p.i7xy * t65 + p.i7xz * t66;
-    let t165 = p.i7xy * t64 + p.i7yy * t65 + p.i7yz * t66;
-    let t166 = p.i7xz * t64 + p.i7yz * t65 + p.i7zz * t66;
-    let t167 = p.i7xx * t68 + p.i7xy * t69 + p.i7xz * t70;
-    let t168 = p.i7xy * t68 + p.i7yy * t69 + p.i7yz * t70;
-    let t169 = p.i7xz * t68 + p.i7yz * t69 + p.i7zz * t70;
+    let t157 = p.m6 * fma(t147, t147, fma(t146, t146, t145 * t145));
+    let t158 = fma(-t70, t75, t71 * t74);
+    let t159 = fma(-t67, t74, t66 * t75);
+    let t160 = fma(-t66, t71, t67 * t70);
+    let t161 = fma(p.c7z, t66, fma(p.c7y, t65, fma(p.c7x, t64, t67)));
+    let t162 = fma(p.c7z, t70, fma(p.c7y, t69, fma(p.c7x, t68, t71)));
+    let t163 = fma(p.c7z, t74, fma(p.c7y, t73, fma(p.c7x, t72, t75)));
+    let t164 = fma(p.i7xz, t66, fma(p.i7xy, t65, p.i7xx * t64));
+    let t165 = fma(p.i7yz, t66, fma(p.i7yy, t65, p.i7xy * t64));
+    let t166 = fma(p.i7zz, t66, fma(p.i7yz, t65, p.i7xz * t64));
+    let t167 = fma(p.i7xz, t70, fma(p.i7xy, t69, p.i7xx * t68));
+    let t168 = fma(p.i7yz, t70, fma(p.i7yy, t69, p.i7xy * t68));
+    let t169 = fma(p.i7zz, t70, fma(p.i7yz, t69, p.i7xz * t68));
     let t170 = p.m7 * t161;
     let t171 = p.m7 * t162;
     let t172 = p.m7 * t163;
-    let t173 = p.m7 * (t161 * t161 + t162 * t162 + t163 * t163);
-    let t174 = (t64 * t164 + t65 * t165 + t66 * t166) - t161 * t170 + t173;
-    let t175 = (t68 * t164 + t69 * t165 + t70 * t166) - t162 * t170;
-    let t176 = (t72 * t164 + t73 * t165 + t74 * t166) - t163 * t170;
-    let t177 = (t68 * t167 + t69 * t168 + t70 * t169) + t173 - t162 * t171;
-    let t178 = (t72 * t167 + t73 * t168 + t74 * t169) - t163 * t171;
-    let t179 = (t72 * (p.i7xx * t72 + p.i7xy * t73 + p.i7xz * t74)
-        + t73 * (p.i7xy * t72 + p.i7yy * t73 + p.i7yz * t74)
-        + t74 * (p.i7xz * t72 + p.i7yz * t73 + p.i7zz * t74)) + t173 - t163 * t172;
-    let t180 = t66 * t174 + t70 * t175 + t74 * t176 + t160 * t171 - t159 * t172;
-    let t181 = t66 * t175 + t70 * t177 + t74 * t178 + t158 * t172 - t160 * t170;
-    let t182 = t66 * t176 + t70 * t178 + t74 * t179 + t159 * t170 - t158 * t171;
-    let t183 = p.m7 * t158 - t74 * t171 + t70 * t172;
-    let t184 = p.m7 * t159 - t66 * t172 + t74 * t170;
-    let t185 = p.m7 * t160 - t70 * t170 + t66 * t171;
+    let t173 = p.m7 * fma(t163, t163, fma(t162, t162, t161 * t161));
+    let t174 = fma(-t161, t170, fma(t66, t166, fma(t65, t165, t64 * t164))) + t173;
+    let t175 = fma(-t162, t170, fma(t70, t166, fma(t69, t165, t68 * t164)));
+    let t176 = fma(-t163, t170, fma(t74, t166, fma(t73, t165, t72 * t164)));
+    let t177 = fma(-t162, t171, fma(t70, t169, fma(t69, t168, t68 * t167)) + t173);
+    let t178 = fma(-t163, t171, fma(t74, t169, fma(t73, t168, t72 * t167)));
+    let t179 = fma(
+        -t163,
+        t172,
+        fma(
+            t74,
+            fma(p.i7zz, t74, fma(p.i7yz, t73, p.i7xz * t72)),
+            fma(
+                t73,
+                fma(p.i7yz, t74, fma(p.i7yy, t73, p.i7xy * t72)),
+                t72 * fma(p.i7xz, t74, fma(p.i7xy, t73, p.i7xx * t72)),
+            ),
+        ) + t173,
+    );
+    let t0_f = fma(t160, t171, fma(t74, t176, fma(t70, t175, t66 * t174)));
+    let t180 = fma(-t159, t172, t0_f);
+    let t1_f = fma(t158, t172, fma(t74, t178, fma(t70, t177, t66 * t175)));
+    let t181 = fma(-t160, t170, t1_f);
+    let t2_f = fma(t159, t170, fma(t74, t179, fma(t70, t178, t66 * t176)));
+    let t182 = fma(-t158, t171, t2_f);
+    let t183 = fma(t70, t172, fma(-t74, t171, p.m7 * t158));
+    let t184 = fma(t74, t170, fma(-t66, t172, p.m7 * t159));
+    let t185 = fma(t66, t171, fma(-t70, t170, p.m7 * t160));
     let t186 = p.m6 + p.m7;
     let t187 = t154 + t170;
     let t188 = t155 + t171;
     let t189 = t156 + t172;
-    let t190 = ((t55 * t148 + t56 * t149 + t57 * t150) - t145 * t154 + t157) + t174;
-    let t191 = ((t58 * t148 + t59 * t149 + t60 * t150) - t146 * t154) + t175;
-    let t192 = ((t61 * t148 + t62 * t149 + t63 * t150) - t147 * t154) + t176;
-    let t193 = ((t58 * t151 + t59 * t152 + t60 * t153) + t157 - t146 * t155) + t177;
-    let t194 = ((t61 * t151 + t62 * t152 + t63 * t153) - t147 * t155) + t178;
-    let t195 = ((t61 * (p.i6xx * t61 + p.i6xy * t62 + p.i6xz * t63)
-        + t62 * (p.i6xy * t61 + p.i6yy * t62 + p.i6yz * t63)
-        + t63 * (p.i6xz * t61 + p.i6yz * t62 + p.i6zz * t63)) + t157 - t147 * t156)
-        + t179;
-    let t196 = t57 * t190 + t60 * t191 + t63 * t192 + t144 * t188 - t143 * t189;
-    let t197 = t57 * t191 + t60 * t193 + t63 * t194 + t142 * t189 - t144 * t187;
-    let t198 = t57 * t192 + t60 * t194 + t63 * t195 + t143 * t187 - t142 * t188;
-    let t199 = t142 * t186 - t63 * t188 + t60 * t189;
-    let t200 = t143 * t186 - t57 * t189 + t63 * t187;
-    let t201 = t144 * t186 - t60 * t187 + t57 * t188;
+    let t190 = fma(-t145, t154, fma(t57, t150, fma(t56, t149, t55 * t148))) + t157
+        + t174;
+    let t191 = fma(-t146, t154, fma(t60, t150, fma(t59, t149, t58 * t148))) + t175;
+    let t192 = fma(-t147, t154, fma(t63, t150, fma(t62, t149, t61 * t148))) + t176;
+    let t193 = fma(-t146, t155, fma(t60, t153, fma(t59, t152, t58 * t151)) + t157)
+        + t177;
+    let t194 = fma(-t147, t155, fma(t63, t153, fma(t62, t152, t61 * t151))) + t178;
+    let t195 = fma(
+        -t147,
+        t156,
+        fma(
+            t63,
+            fma(p.i6zz, t63, fma(p.i6yz, t62, p.i6xz * t61)),
+            fma(
+                t62,
+                fma(p.i6yz, t63, fma(p.i6yy, t62, p.i6xy * t61)),
+                t61 * fma(p.i6xz, t63, fma(p.i6xy, t62, p.i6xx * t61)),
+            ),
+        ) + t157,
+    ) + t179;
+    let t3_f = fma(t144, t188, fma(t63, t192, fma(t60, t191, t57 * t190)));
+    let t196 = fma(-t143, t189, t3_f);
+    let t4_f = fma(t142, t189, fma(t63, t194, fma(t60, t193, t57 * t191)));
+    let t197 = fma(-t144, t187, t4_f);
+    let t5_f = fma(t143, t187, fma(t63, t195, fma(t60, t194, t57 * t192)));
+    let t198 = fma(-t142, t188, t5_f);
+    let t199 = fma(t60, t189, fma(-t63, t188, t142 * t186));
+    let t200 = fma(t63, t187, fma(-t57, t189, t143 * t186));
+    let t201 = fma(t57, t188, fma(-t60, t187, t144 * t186));
     let t202 = p.m5 + t186;
     let t203 = t138 + t187;
     let t204 = t139 + t188;
     let t205 = t140 + t189;
-    let t206 = ((t46 * t132 + t47 * t133 + t35 * t134) - t129 * t138 + t141) + t190;
-    let t207 = ((t49 * t132 + t50 * t133 + t39 * t134) - t130 * t138) + t191;
-    let t208 = ((t52 * t132 + t53 * t133 + t43 * t134) - t131 * t138) + t192;
-    let t209 = ((t49 * t135 + t50 * t136 + t39 * t137) + t141 - t130 * t139) + t193;
-    let t210 = ((t52 * t135 + t53 * t136 + t43 * t137) - t131 * t139) + t194;
-    let t211 = ((t52 * (p.i5xx * t52 + p.i5xy * t53 + p.i5xz * t43)
-        + t53 * (p.i5xy * t52 + p.i5yy * t53 + p.i5yz * t43)
-        + t43 * (p.i5xz * t52 + p.i5yz * t53 + p.i5zz * t43)) + t141 - t131 * t140)
-        + t195;
-    let t212 = t35 * t206 + t39 * t207 + t43 * t208 + t128 * t204 - t127 * t205;
-    let t213 = t35 * t207 + t39 * t209 + t43 * t210 + t126 * t205 - t128 * t203;
-    let t214 = t35 * t208 + t39 * t210 + t43 * t211 + t127 * t203 - t126 * t204;
-    let t215 = t126 * t202 - t43 * t204 + t39 * t205;
-    let t216 = t127 * t202 - t35 * t205 + t43 * t203;
-    let t217 = t128 * t202 - t39 * t203 + t35 * t204;
+    let t206 = fma(-t129, t138, fma(t35, t134, fma(t47, t133, t46 * t132))) + t141
+        + t190;
+    let t207 = fma(-t130, t138, fma(t39, t134, fma(t50, t133, t49 * t132))) + t191;
+    let t208 = fma(-t131, t138, fma(t43, t134, fma(t53, t133, t52 * t132))) + t192;
+    let t209 = fma(-t130, t139, fma(t39, t137, fma(t50, t136, t49 * t135)) + t141)
+        + t193;
+    let t210 = fma(-t131, t139, fma(t43, t137, fma(t53, t136, t52 * t135))) + t194;
+    let t211 = fma(
+        -t131,
+        t140,
+        fma(
+            t43,
+            fma(p.i5zz, t43, fma(p.i5yz, t53, p.i5xz * t52)),
+            fma(
+                t53,
+                fma(p.i5yz, t43, fma(p.i5yy, t53, p.i5xy * t52)),
+                t52 * fma(p.i5xz, t43, fma(p.i5xy, t53, p.i5xx * t52)),
+            ),
+        ) + t141,
+    ) + t195;
+    let t6_f = fma(t128, t204, fma(t43, t208, fma(t39, t207, t35 * t206)));
+    let t212 = fma(-t127, t205, t6_f);
+    let t7_f = fma(t126, t205, fma(t43, t210, fma(t39, t209, t35 * t207)));
+    let t213 = fma(-t128, t203, t7_f);
+    let t8_f = fma(t127, t203, fma(t43, t211, fma(t39, t210, t35 * t208)));
+    let t214 = fma(-t126, t204, t8_f);
+    let t215 = fma(t39, t205, fma(-t43, t204, t126 * t202));
+    let t216 = fma(t43, t203, fma(-t35, t205, t127 * t202));
+    let t217 = fma(t35, t204, fma(-t39, t203, t128 * t202));
     let t218 = p.m4 + t202;
     let t219 = t122 + t203;
     let t220 = t123 + t204;
     let t221 = t124 + t205;
-    let t222 = ((t34 * t116 + t35 * t117 + t36 * t118) - t113 * t122 + t125) + t206;
-    let t223 = ((t38 * t116 + t39 * t117 + t40 * t118) - t114 * t122) + t207;
-    let t224 = ((t42 * t116 + t43 * t117 + t44 * t118) - t115 * t122) + t208;
-    let t225 = ((t38 * t119 + t39 * t120 + t40 * t121) + t125 - t114 * t123) + t209;
-    let t226 = ((t42 * t119 + t43 * t120 + t44 * t121) - t115 * t123) + t210;
-    let t227 = ((t42 * (p.i4xx * t42 + p.i4xy * t43 + p.i4xz * t44)
-        + t43 * (p.i4xy * t42 + p.i4yy * t43 + p.i4yz * t44)
-        + t44 * (p.i4xz * t42 + p.i4yz * t43 + p.i4zz * t44)) + t125 - t115 * t124)
-        + t211;
-    let t228 = t36 * t222 + t40 * t223 + t44 * t224 + t112 * t220 - t111 * t221;
-    let t229 = t36 * t223 + t40 * t225 + t44 * t226 + t110 * t221 - t112 * t219;
-    let t230 = t36 * t224 + t40 * t226 + t44 * t227 + t111 * t219 - t110 * t220;
-    let t231 = t110 * t218 - t44 * t220 + t40 * t221;
-    let t232 = t111 * t218 - t36 * t221 + t44 * t219;
-    let t233 = t112 * t218 - t40 * t219 + t36 * t220;
+    let t222 = fma(-t113, t122, fma(t36, t118, fma(t35, t117, t34 * t116))) + t125
+        + t206;
+    let t223 = fma(-t114, t122, fma(t40, t118, fma(t39, t117, t38 * t116))) + t207;
+    let t224 = fma(-t115, t122, fma(t44, t118, fma(t43, t117, t42 * t116))) + t208;
+    let t225 = fma(-t114, t123, fma(t40, t121, fma(t39, t120, t38 * t119)) + t125)
+        + t209;
+    let t226 = fma(-t115, t123, fma(t44, t121, fma(t43, t120, t42 * t119))) + t210;
+    let t227 = fma(
+        -t115,
+        t124,
+        fma(
+            t44,
+            fma(p.i4zz, t44, fma(p.i4yz, t43, p.i4xz * t42)),
+            fma(
+                t43,
+                fma(p.i4yz, t44, fma(p.i4yy, t43, p.i4xy * t42)),
+                t42 * fma(p.i4xz, t44, fma(p.i4xy, t43, p.i4xx * t42)),
+            ),
+        ) + t125,
+    ) + t211;
+    let t9_f = fma(t112, t220, fma(t44, t224, fma(t40, t223, t36 * t222)));
+    let t228 = fma(-t111, t221, t9_f);
+    let t10_f = fma(t110, t221, fma(t44, t226, fma(t40, t225, t36 * t223)));
+    let t229 = fma(-t112, t219, t10_f);
+    let t11_f = fma(t111, t219, fma(t44, t227, fma(t40, t226, t36 * t224)));
+    let t230 = fma(-t110, t220, t11_f);
+    let t231 = fma(t40, t221, fma(-t44, t220, t110 * t218));
+    let t232 = fma(t44, t219, fma(-t36, t221, t111 * t218));
+    let t233 = fma(t36, t220, fma(-t40, t219, t112 * t218));
     let t234 = p.m3 + t218;
     let t235 = t106 + t219;
     let t236 = t107 + t220;
     let t237 = t108 + t221;
-    let t238 = ((t22 * t100 + t23 * t101 + t24 * t102) - t97 * t106 + t109) + t222;
-    let t239 = ((t26 * t100 + t27 * t101 + t28 * t102) - t98 * t106) + t223;
-    let t240 = ((t30 * t100 + t31 * t101 + t32 * t102) - t99 * t106) + t224;
-    let t241 = ((t26 * t103 + t27 * t104 + t28 * t105) + t109 - t98 * t107) + t225;
-    let t242 = ((t30 * t103 + t31 * t104 + t32 * t105) - t99 * t107) + t226;
-    let t243 = ((t30 * (p.i3xx * t30 + p.i3xy * t31 + p.i3xz * t32)
-        + t31 * (p.i3xy * t30 + p.i3yy * t31 + p.i3yz * t32)
-        + t32 * (p.i3xz * t30 + p.i3yz * t31 + p.i3zz * t32)) + t109 - t99 * t108)
-        + t227;
-    let t244 = t24 * t238 + t28 * t239 + t32 * t240 + t96 * t236 - t95 * t237;
-    let t245 = t24 * t239 + t28 * t241 + t32 * t242 + t94 * t237 - t96 * t235;
-    let t246 = t24 * t240 + t28 * t242 + t32 * t243 + t95 * t235 - t94 * t236;
-    let t247 = t94 * t234 - t32 * t236 + t28 * t237;
-    let t248 = t95 * t234 - t24 * t237 + t32 * t235;
+    let t238 = fma(-t97, t106, fma(t24, t102, fma(t23, t101, t22 * t100))) + t109 + t222;
+    let t239 = fma(-t98, t106, fma(t28, t102, fma(t27, t101, t26 * t100))) + t223;
+    let t240 = fma(-t99, t106, fma(t32, t102, fma(t31, t101, t30 * t100))) + t224;
+    let t241 = fma(-t98, t107, fma(t28, t105, fma(t27, t104, t26 * t103)) + t109) + t225;
+    let t242 = fma(-t99, t107, fma(t32, t105, fma(t31, t104, t30 * t103))) + t226;
+    let t243 = fma(
+        -t99,
+        t108,
+        fma(
+            t32,
+            fma(p.i3zz, t32, fma(p.i3yz, t31, p.i3xz * t30)),
+            fma(
+                t31,
+                fma(p.i3yz, t32, fma(p.i3yy, t31, p.i3xy * t30)),
+                t30 * fma(p.i3xz, t32, fma(p.i3xy, t31, p.i3xx * t30)),
+            ),
+        ) + t109,
+    ) + t227;
+    let t12_f = fma(t96, t236, fma(t32, t240, fma(t28, t239, t24 * t238)));
+    let t244 = fma(-t95, t237, t12_f);
+    let t13_f = fma(t94, t237, fma(t32, t242, fma(t28, t241, t24 * t239)));
+    let t245 = fma(-t96, t235, t13_f);
+    let t14_f = fma(t95, t235, fma(t32, t243, fma(t28, t242, t24 * t240)));
+    let t246 = fma(-t94, t236, t14_f);
+    let t247 = fma(t28, t237, fma(-t32, t236, t94 * t234));
+    let t248 = fma(t32, t235, fma(-t24, t237, t95 * t234));
     let t249 = p.m2 + t234;
     let t250 = t92 + t237;
-    let t251 = ((t18 * t85 + t19 * t86 + t13 * t87) - t83 * t90) + t239;
-    let t252 = t14 * (((t20 * t85 + t21 * t86) - t84 * t90) + t240)
-        + t13 * (((t20 * t88 + t21 * t89) - t84 * t91) + t242) + t81 * (t90 + t235)
-        - t80 * (t91 + t236);
-    let t253 = t14 * t244 + t13 * t245 + t80 * t247 + t81 * t248;
-    let t254 = t14 * t228 + t13 * t229 + t80 * t231 + t81 * t232;
-    let t255 = t14 * t212 + t13 * t213 + t80 * t215 + t81 * t216;
-    let t256 = t14 * t196 + t13 * t197 + t80 * t199 + t81 * t200;
-    let t257 = t14 * t180 + t13 * t181 + t80 * t183 + t81 * t184;
-    let t258 = t24 * t228 + t28 * t229 + t32 * t230 + t94 * t231 + t95 * t232
-        + t96 * t233;
-    let t259 = t24 * t212 + t28 * t213 + t32 * t214 + t94 * t215 + t95 * t216
-        + t96 * t217;
-    let t260 = t24 * t196 + t28 * t197 + t32 * t198 + t94 * t199 + t95 * t200
-        + t96 * t201;
-    let t261 = t24 * t180 + t28 * t181 + t32 * t182 + t94 * t183 + t95 * t184
-        + t96 * t185;
-    let t262 = t36 * t212 + t40 * t213 + t44 * t214 + t110 * t215 + t111 * t216
-        + t112 * t217;
-    let t263 = t36 * t196 + t40 * t197 + t44 * t198 + t110 * t199 + t111 * t200
-        + t112 * t201;
-    let t264 = t36 * t180 + t40 * t181 + t44 * t182 + t110 * t183 + t111 * t184
-        + t112 * t185;
-    let t265 = t35 * t196 + t39 * t197 + t43 * t198 + t126 * t199 + t127 * t200
-        + t128 * t201;
-    let t266 = t35 * t180 + t39 * t181 + t43 * t182 + t126 * t183 + t127 * t184
-        + t128 * t185;
+    let t251 = fma(-t83, t90, fma(t13, t87, fma(t19, t86, t18 * t85))) + t239;
+    let t252 = fma(
+        -t80,
+        t91 + t236,
+        fma(
+            t81,
+            t90 + t235,
+            fma(
+                t13,
+                fma(-t84, t91, fma(t21, t89, t20 * t88)) + t242,
+                t14 * (fma(-t84, t90, fma(t21, t86, t20 * t85)) + t240),
+            ),
+        ),
+    );
+    let t253 = fma(t81, t248, fma(t80, t247, fma(t13, t245, t14 * t244)));
+    let t254 = fma(t81, t232, fma(t80, t231, fma(t13, t229, t14 * t228)));
+    let t255 = fma(t81, t216, fma(t80, t215, fma(t13, t213, t14 * t212)));
+    let t256 = fma(t81, t200, fma(t80, t199, fma(t13, t197, t14 * t196)));
+    let t257 = fma(t81, t184, fma(t80, t183, fma(t13, t181, t14 * t180)));
+    let t15_f = fma(t94, t231, fma(t32, t230, fma(t28, t229, t24 * t228)));
+    let t258 = fma(t96, t233, fma(t95, t232, t15_f));
+    let t16_f = fma(t94, t215, fma(t32, t214, fma(t28, t213, t24 * t212)));
+    let t259 = fma(t96, t217, fma(t95, t216, t16_f));
+    let t17_f = fma(t94, t199, fma(t32, t198, fma(t28, t197, t24 * t196)));
+    let t260 = fma(t96, t201, fma(t95, t200, t17_f));
+    let t18_f = fma(t94, t183, fma(t32, t182, fma(t28, t181, t24 * t180)));
+    let t261 = fma(t96, t185, fma(t95, t184, t18_f));
+    let t19_f = fma(t110, t215, fma(t44, t214, fma(t40, t213, t36 * t212)));
+    let t262 = fma(t112, t217, fma(t111, t216, t19_f));
+    let t20_f = fma(t110, t199, fma(t44, t198, fma(t40, t197, t36 * t196)));
+    let t263 = fma(t112, t201, fma(t111, t200, t20_f));
+    let t21_f = fma(t110, t183, fma(t44, t182, fma(t40, t181, t36 * t180)));
+    let t264 = fma(t112, t185, fma(t111, t184, t21_f));
+    let t22_f = fma(t126, t199, fma(t43, t198, fma(t39, t197, t35 * t196)));
+    let t265 = fma(t128, t201, fma(t127, t200, t22_f));
+    let t23_f = fma(t126, t183, fma(t43, t182, fma(t39, t181, t35 * t180)));
+    let t266 = fma(t128, t185, fma(t127, t184, t23_f));
+    let t24_f = fma(
+        t230,
+        v[3],
+        fma(
+            t246,
+            v[2],
+            fma(
+                t252,
+                v[1],
+                (fma(
+                    -t79,
+                    p.m1 * t79,
+                    fma(p.m1, fma(t79, t79, fma(t78, t78, t77 * t77)), p.i1zz),
+                )
+                    + (fma(
+                        -t84,
+                        t92,
+                        fma(
+                            t21,
+                            fma(p.i2yy, t21, p.i2xy * t20),
+                            t20 * fma(p.i2xy, t21, p.i2xx * t20),
+                        ) + t93,
+                    ) + t243)) * v[0],
+            ),
+        ),
+    );
+    let t25_f = fma(
+        t254,
+        v[3],
+        fma(
+            t253,
+            v[2],
+            fma(
+                fma(
+                    t81,
+                    fma(-t14, t250, t81 * t249),
+                    fma(
+                        t80,
+                        fma(t13, t250, t80 * t249),
+                        fma(
+                            t13,
+                            fma(
+                                t80,
+                                t250,
+                                fma(
+                                    t13,
+                                    fma(
+                                        -t83,
+                                        t91,
+                                        fma(
+                                            t13,
+                                            fma(p.i2zz, t13, fma(p.i2yz, t19, p.i2xz * t18)),
+                                            fma(t19, t89, t18 * t88),
+                                        ) + t93,
+                                    ) + t241,
+                                    t14 * t251,
+                                ),
+                            ),
+                            t14
+                                * fma(
+                                    -t81,
+                                    t250,
+                                    fma(
+                                        t13,
+                                        t251,
+                                        t14
+                                            * (fma(-t82, t90, fma(t14, t87, fma(t17, t86, t16 * t85)))
+                                                + t93 + t238),
+                                    ),
+                                ),
+                        ),
+                    ),
+                ),
+                v[1],
+                t252 * v[0],
+            ),
+        ),
+    );
+    let t26_f = fma(t94, t247, fma(t32, t246, fma(t28, t245, t24 * t244)));
+    let t27_f = fma(
+        t258,
+        v[3],
+        fma(
+            fma(t96, fma(t24, t236, fma(-t28, t235, t96 * t234)), fma(t95, t248, t26_f)),
+            v[2],
+            fma(t253, v[1], t246 * v[0]),
+        ),
+    );
+    let t28_f = fma(t110, t231, fma(t44, t230, fma(t40, t229, t36 * t228)));
+    let t29_f = fma(
+        fma(t112, t233, fma(t111, t232, t28_f)),
+        v[3],
+        fma(t258, v[2], fma(t254, v[1], t230 * v[0])),
+    );
+    let t30_f = fma(t126, t215, fma(t43, t214, fma(t39, t213, t35 * t212)));
+    let t31_f = fma(t262, v[3], fma(t259, v[2], fma(t255, v[1], t214 * v[0])));
+    let t32_f = fma(t142, t199, fma(t63, t198, fma(t60, t197, t57 * t196)));
+    let t33_f = fma(t263, v[3], fma(t260, v[2], fma(t256, v[1], t198 * v[0])));
+    let t34_f = fma(t264, v[3], fma(t261, v[2], fma(t257, v[1], t182 * v[0])));
     [
-        ((p.i1zz + p.m1 * (t77 * t77 + t78 * t78 + t79 * t79) - t79 * (p.m1 * t79))
-            + (((t20 * (p.i2xx * t20 + p.i2xy * t21)
-                + t21 * (p.i2xy * t20 + p.i2yy * t21)) + t93 - t84 * t92) + t243)) * v[0]
-            + t252 * v[1] + t246 * v[2] + t230 * v[3] + t214 * v[4] + t198 * v[5]
-            + t182 * v[6],
-        t252 * v[0]
-            + (t14
-                * (t14 * (((t16 * t85 + t17 * t86 + t14 * t87) - t82 * t90 + t93) + t238)
-                    + t13 * t251 - t81 * t250)
-                + t13
-                    * (t14 * t251
-                        + t13
-                            * (((t18 * t88 + t19 * t89
-                                + t13 * (p.i2xz * t18 + p.i2yz * t19 + p.i2zz * t13)) + t93
-                                - t83 * t91) + t241) + t80 * t250)
-                + t80 * (t80 * t249 + t13 * t250) + t81 * (t81 * t249 - t14 * t250))
-                * v[1] + t253 * v[2] + t254 * v[3] + t255 * v[4] + t256 * v[5]
-            + t257 * v[6],
-        t246 * v[0] + t253 * v[1]
-            + (t24 * t244 + t28 * t245 + t32 * t246 + t94 * t247 + t95 * t248
-                + t96 * (t96 * t234 - t28 * t235 + t24 * t236)) * v[2] + t258 * v[3]
-            + t259 * v[4] + t260 * v[5] + t261 * v[6],
-        t230 * v[0] + t254 * v[1] + t258 * v[2]
-            + (t36 * t228 + t40 * t229 + t44 * t230 + t110 * t231 + t111 * t232
-                + t112 * t233) * v[3] + t262 * v[4] + t263 * v[5] + t264 * v[6],
-        t214 * v[0] + t255 * v[1] + t259 * v[2] + t262 * v[3]
-            + (t35 * t212 + t39 * t213 + t43 * t214 + t126 * t215 + t127 * t216
-                + t128 * t217) * v[4] + t265 * v[5] + t266 * v[6],
-        t198 * v[0] + t256 * v[1] + t260 * v[2] + t263 * v[3] + t265 * v[4]
-            + (t57 * t196 + t60 * t197 + t63 * t198 + t142 * t199 + t143 * t200
-                + t144 * t201) * v[5] + t76 * v[6],
-        t182 * v[0] + t257 * v[1] + t261 * v[2] + t264 * v[3] + t266 * v[4] + t76 * v[5]
-            + (p.i7zz + p.m7 * (p.c7y * p.c7y + p.c7x * p.c7x)) * v[6],
+        fma(t182, v[6], fma(t198, v[5], fma(t214, v[4], t24_f))),
+        fma(t257, v[6], fma(t256, v[5], fma(t255, v[4], t25_f))),
+        fma(t261, v[6], fma(t260, v[5], fma(t259, v[4], t27_f))),
+        fma(t264, v[6], fma(t263, v[5], fma(t262, v[4], t29_f))),
+        fma(
+            t266,
+            v[6],
+            fma(t265, v[5], fma(fma(t128, t217, fma(t127, t216, t30_f)), v[4], t31_f)),
+        ),
+        fma(
+            t76,
+            v[6],
+            fma(fma(t144, t201, fma(t143, t200, t32_f)), v[5], fma(t265, v[4], t33_f)),
+        ),
+        fma(
+            fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz),
+            v[6],
+            fma(t76, v[5], fma(t266, v[4], t34_f)),
+        ),
     ]
 }
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
@@ -3215,62 +3994,62 @@ pub fn state_matrices(
     let t19 = -t2 * t15;
     let t20 = -t2;
     let t21 = -t1;
-    let t22 = t3 * t16 + t4 * t14;
-    let t23 = t3 * t14 - t4 * t16;
+    let t22 = fma(t4, t14, t3 * t16);
+    let t23 = fma(-t4, t16, t3 * t14);
     let t24 = -t17;
     let t25 = p.o3y * t17;
-    let t26 = t3 * t18 + t4 * t13;
-    let t27 = t3 * t13 - t4 * t18;
+    let t26 = fma(t4, t13, t3 * t18);
+    let t27 = fma(-t4, t18, t3 * t13);
     let t28 = -t19;
     let t29 = p.o3y * t19;
     let t30 = t3 * t20;
     let t31 = -t4 * t20;
     let t32 = -t21;
-    let t33 = p.o1z + p.o3y * t21;
-    let t34 = t5 * t22 + t6 * t24;
-    let t35 = t5 * t24 - t6 * t22;
+    let t33 = fma(p.o3y, t21, p.o1z);
+    let t34 = fma(t6, t24, t5 * t22);
+    let t35 = fma(-t6, t22, t5 * t24);
     let t36 = -t23;
-    let t37 = t25 + p.o4x * t22;
-    let t38 = t5 * t26 + t6 * t28;
-    let t39 = t5 * t28 - t6 * t26;
+    let t37 = fma(p.o4x, t22, t25);
+    let t38 = fma(t6, t28, t5 * t26);
+    let t39 = fma(-t6, t26, t5 * t28);
     let t40 = -t27;
-    let t41 = t29 + p.o4x * t26;
-    let t42 = t5 * t30 + t6 * t32;
-    let t43 = t5 * t32 - t6 * t30;
+    let t41 = fma(p.o4x, t26, t29);
+    let t42 = fma(t6, t32, t5 * t30);
+    let t43 = fma(-t6, t30, t5 * t32);
     let t44 = -t31;
-    let t45 = t33 + p.o4x * t30;
-    let t46 = t7 * t34 - t8 * t36;
-    let t47 = -t8 * t34 - t7 * t36;
-    let t48 = t37 + p.o5x * t34 + p.o5y * t35;
-    let t49 = t7 * t38 - t8 * t40;
-    let t50 = -t8 * t38 - t7 * t40;
-    let t51 = t41 + p.o5x * t38 + p.o5y * t39;
-    let t52 = t7 * t42 - t8 * t44;
-    let t53 = -t8 * t42 - t7 * t44;
-    let t54 = t45 + p.o5x * t42 + p.o5y * t43;
-    let t55 = t9 * t46 + t10 * t35;
-    let t56 = t9 * t35 - t10 * t46;
+    let t45 = fma(p.o4x, t30, t33);
+    let t46 = fma(-t8, t36, t7 * t34);
+    let t47 = fma(-t7, t36, -t8 * t34);
+    let t48 = fma(p.o5y, t35, fma(p.o5x, t34, t37));
+    let t49 = fma(-t8, t40, t7 * t38);
+    let t50 = fma(-t7, t40, -t8 * t38);
+    let t51 = fma(p.o5y, t39, fma(p.o5x, t38, t41));
+    let t52 = fma(-t8, t44, t7 * t42);
+    let t53 = fma(-t7, t44, -t8 * t42);
+    let t54 = fma(p.o5y, t43, fma(p.o5x, t42, t45));
+    let t55 = fma(t10, t35, t9 * t46);
+    let t56 = fma(-t10, t46, t9 * t35);
     let t57 = -t47;
-    let t58 = t9 * t49 + t10 * t39;
-    let t59 = t9 * t39 - t10 * t49;
+    let t58 = fma(t10, t39, t9 * t49);
+    let t59 = fma(-t10, t49, t9 * t39);
     let t60 = -t50;
-    let t61 = t9 * t52 + t10 * t43;
-    let t62 = t9 * t43 - t10 * t52;
+    let t61 = fma(t10, t43, t9 * t52);
+    let t62 = fma(-t10, t52, t9 * t43);
     let t63 = -t53;
-    let t64 = t11 * t55 + t12 * t57;
-    let t65 = t11 * t57 - t12 * t55;
+    let t64 = fma(t12, t57, t11 * t55);
+    let t65 = fma(-t12, t55, t11 * t57);
     let t66 = -t56;
-    let t67 = t48 + p.o7x * t55;
-    let t68 = t11 * t58 + t12 * t60;
-    let t69 = t11 * t60 - t12 * t58;
+    let t67 = fma(p.o7x, t55, t48);
+    let t68 = fma(t12, t60, t11 * t58);
+    let t69 = fma(-t12, t58, t11 * t60);
     let t70 = -t59;
-    let t71 = t51 + p.o7x * t58;
-    let t72 = t11 * t61 + t12 * t63;
-    let t73 = t11 * t63 - t12 * t61;
+    let t71 = fma(p.o7x, t58, t51);
+    let t72 = fma(t12, t63, t11 * t61);
+    let t73 = fma(-t12, t61, t11 * t63);
     let t74 = -t62;
-    let t75 = t54 + p.o7x * t61;
-    let t76 = p.c1x * t13 + p.c1y * t14;
-    let t77 = p.c1x * t15 + p.c1y * t13;
+    let t75 = fma(p.o7x, t61, t54);
+    let t76 = fma(p.c1y, t14, p.c1x * t13);
+    let t77 = fma(p.c1y, t13, p.c1x * t15);
     let t78 = p.o1z + p.c1z;
     let t79 = -p.o1z * t13;
     let t80 = p.o1z * t14;
@@ -3280,326 +4059,369 @@ pub fn state_matrices(
     let t84 = dq2 * t80;
     let t85 = -dq1 * t13;
     let t86 = dq1 * t14;
-    let t87 = t13 * t81 - t14 * t82;
+    let t87 = fma(-t14, t82, t13 * t81);
     let t88 = -dq1 * t80;
     let t89 = dq1 * t79;
-    let t90 = t80 * t81 - t79 * t82 + t13 * t83 - t14 * t84;
-    let t91 = p.c2x * t16 + p.c2y * t17 + p.c2z * t14;
-    let t92 = p.c2x * t18 + p.c2y * t19 + p.c2z * t13;
-    let t93 = p.o1z + p.c2x * t20 + p.c2y * t21;
-    let t94 = p.i2xx * t16 + p.i2xy * t17 + p.i2xz * t14;
-    let t95 = p.i2xy * t16 + p.i2yy * t17 + p.i2yz * t14;
-    let t96 = p.i2xz * t16 + p.i2yz * t17 + p.i2zz * t14;
-    let t97 = p.i2xx * t18 + p.i2xy * t19 + p.i2xz * t13;
-    let t98 = p.i2xy * t18 + p.i2yy * t19 + p.i2yz * t13;
-    let t99 = t16 * t94 + t17 * t95 + t14 * t96;
-    let t100 = t18 * t94 + t19 * t95 + t13 * t96;
-    let t101 = t20 * t94 + t21 * t95;
-    let t102 = t18 * t97 + t19 * t98
-        + t13 * (p.i2xz * t18 + p.i2yz * t19 + p.i2zz * t13);
-    let t103 = t20 * t97 + t21 * t98;
-    let t104 = t20 * (p.i2xx * t20 + p.i2xy * t21) + t21 * (p.i2xy * t20 + p.i2yy * t21);
+    let t90 = fma(-t14, t84, fma(t13, t83, fma(-t79, t82, t80 * t81)));
+    let t91 = fma(p.c2z, t14, fma(p.c2y, t17, p.c2x * t16));
+    let t92 = fma(p.c2z, t13, fma(p.c2y, t19, p.c2x * t18));
+    let t93 = fma(p.c2y, t21, fma(p.c2x, t20, p.o1z));
+    let t94 = fma(p.i2xz, t14, fma(p.i2xy, t17, p.i2xx * t16));
+    let t95 = fma(p.i2yz, t14, fma(p.i2yy, t17, p.i2xy * t16));
+    let t96 = fma(p.i2zz, t14, fma(p.i2yz, t17, p.i2xz * t16));
+    let t97 = fma(p.i2xz, t13, fma(p.i2xy, t19, p.i2xx * t18));
+    let t98 = fma(p.i2yz, t13, fma(p.i2yy, t19, p.i2xy * t18));
+    let t99 = fma(t14, t96, fma(t17, t95, t16 * t94));
+    let t100 = fma(t13, t96, fma(t19, t95, t18 * t94));
+    let t101 = fma(t21, t95, t20 * t94);
+    let t102 = fma(
+        t13,
+        fma(p.i2zz, t13, fma(p.i2yz, t19, p.i2xz * t18)),
+        fma(t19, t98, t18 * t97),
+    );
+    let t103 = fma(t21, t98, t20 * t97);
+    let t104 = fma(
+        t21,
+        fma(p.i2yy, t21, p.i2xy * t20),
+        t20 * fma(p.i2xy, t21, p.i2xx * t20),
+    );
     let t105 = p.m2 * t91;
     let t106 = p.m2 * t92;
     let t107 = p.m2 * t93;
-    let t108 = p.m2 * (t91 * t91 + t92 * t92 + t93 * t93);
-    let t109 = t99 - t91 * t105 + t108;
-    let t110 = t100 - t92 * t105;
-    let t111 = t101 - t93 * t105;
-    let t112 = t102 + t108 - t92 * t106;
-    let t113 = t103 - t93 * t106;
-    let t114 = t104 + t108 - t93 * t107;
-    let t115 = t83 + t82 * t93 - dq1 * t92;
-    let t116 = t84 + dq1 * t91 - t81 * t93;
-    let t117 = t81 * t92 - t82 * t91;
+    let t108 = p.m2 * fma(t93, t93, fma(t92, t92, t91 * t91));
+    let t109 = fma(-t91, t105, t99) + t108;
+    let t110 = fma(-t92, t105, t100);
+    let t111 = fma(-t93, t105, t101);
+    let t112 = fma(-t92, t106, t102 + t108);
+    let t113 = fma(-t93, t106, t103);
+    let t114 = fma(-t93, t107, t104 + t108);
+    let t115 = fma(-dq1, t92, fma(t82, t93, t83));
+    let t116 = fma(-t81, t93, fma(dq1, t91, t84));
+    let t117 = fma(-t82, t91, t81 * t92);
     let t118 = t82 * t101;
     let t119 = dq1 * t100;
     let t120 = t81 * t103;
     let t121 = p.m2 * t115;
     let t122 = p.m2 * t116;
     let t123 = p.m2 * t117;
-    let t124 = p.m2 * (t91 * t115 + t92 * t116 + t93 * t117);
-    let t125 = t29 * t32 - t28 * t33;
-    let t126 = t24 * t33 - t25 * t32;
-    let t127 = t25 * t28 - t24 * t29;
-    let t128 = t81 + dq3 * t24;
-    let t129 = t82 + dq3 * t28;
-    let t130 = dq1 + dq3 * t32;
-    let t131 = t83 + dq3 * t125;
-    let t132 = t84 + dq3 * t126;
+    let t124 = p.m2 * fma(t93, t117, fma(t92, t116, t91 * t115));
+    let t125 = fma(-t28, t33, t29 * t32);
+    let t126 = fma(-t25, t32, t24 * t33);
+    let t127 = fma(-t24, t29, t25 * t28);
+    let t128 = fma(dq3, t24, t81);
+    let t129 = fma(dq3, t28, t82);
+    let t130 = fma(dq3, t32, dq1);
+    let t131 = fma(dq3, t125, t83);
+    let t132 = fma(dq3, t126, t84);
     let t133 = dq3 * t127;
-    let t134 = t32 * t129 - t28 * t130;
-    let t135 = t24 * t130 - t32 * t128;
-    let t136 = t28 * t128 - t24 * t129;
-    let t137 = t127 * t129 - t126 * t130 + t32 * t132 - t28 * t133;
-    let t138 = t125 * t130 - t127 * t128 + t24 * t133 - t32 * t131;
-    let t139 = t126 * t128 - t125 * t129 + t28 * t131 - t24 * t132;
-    let t140 = t25 + p.c3x * t22 + p.c3y * t23 + p.c3z * t24;
-    let t141 = t29 + p.c3x * t26 + p.c3y * t27 + p.c3z * t28;
-    let t142 = t33 + p.c3x * t30 + p.c3y * t31 + p.c3z * t32;
-    let t143 = p.i3xx * t22 + p.i3xy * t23 + p.i3xz * t24;
-    let t144 = p.i3xy * t22 + p.i3yy * t23 + p.i3yz * t24;
-    let t145 = p.i3xz * t22 + p.i3yz * t23 + p.i3zz * t24;
-    let t146 = p.i3xx * t26 + p.i3xy * t27 + p.i3xz * t28;
-    let t147 = p.i3xy * t26 + p.i3yy * t27 + p.i3yz * t28;
-    let t148 = p.i3xz * t26 + p.i3yz * t27 + p.i3zz * t28;
-    let t149 = t22 * t143 + t23 * t144 + t24 * t145;
-    let t150 = t26 * t143 + t27 * t144 + t28 * t145;
-    let t151 = t30 * t143 + t31 * t144 + t32 * t145;
-    let t152 = t26 * t146 + t27 * t147 + t28 * t148;
-    let t153 = t30 * t146 + t31 * t147 + t32 * t148;
-    let t154 = t30 * (p.i3xx * t30 + p.i3xy * t31 + p.i3xz * t32)
-        + t31 * (p.i3xy * t30 + p.i3yy * t31 + p.i3yz * t32)
-        + t32 * (p.i3xz * t30 + p.i3yz * t31 + p.i3zz * t32);
+    let t134 = fma(-t28, t130, t32 * t129);
+    let t135 = fma(-t32, t128, t24 * t130);
+    let t136 = fma(-t24, t129, t28 * t128);
+    let t137 = fma(-t28, t133, fma(t32, t132, fma(-t126, t130, t127 * t129)));
+    let t138 = fma(-t32, t131, fma(t24, t133, fma(-t127, t128, t125 * t130)));
+    let t139 = fma(-t24, t132, fma(t28, t131, fma(-t125, t129, t126 * t128)));
+    let t140 = fma(p.c3z, t24, fma(p.c3y, t23, fma(p.c3x, t22, t25)));
+    let t141 = fma(p.c3z, t28, fma(p.c3y, t27, fma(p.c3x, t26, t29)));
+    let t142 = fma(p.c3z, t32, fma(p.c3y, t31, fma(p.c3x, t30, t33)));
+    let t143 = fma(p.i3xz, t24, fma(p.i3xy, t23, p.i3xx * t22));
+    let t144 = fma(p.i3yz, t24, fma(p.i3yy, t23, p.i3xy * t22));
+    let t145 = fma(p.i3zz, t24, fma(p.i3yz, t23, p.i3xz * t22));
+    let t146 = fma(p.i3xz, t28, fma(p.i3xy, t27, p.i3xx * t26));
+    let t147 = fma(p.i3yz, t28, fma(p.i3yy, t27, p.i3xy * t26));
+    let t148 = fma(p.i3zz, t28, fma(p.i3yz, t27, p.i3xz * t26));
+    let t149 = fma(t24, t145, fma(t23, t144, t22 * t143));
+    let t150 = fma(t28, t145, fma(t27, t144, t26 * t143));
+    let t151 = fma(t32, t145, fma(t31, t144, t30 * t143));
+    let t152 = fma(t28, t148, fma(t27, t147, t26 * t146));
+    let t153 = fma(t32, t148, fma(t31, t147, t30 * t146));
+    let t154 = fma(
+        t32,
+        fma(p.i3zz, t32, fma(p.i3yz, t31, p.i3xz * t30)),
+        fma(
+            t31,
+            fma(p.i3yz, t32, fma(p.i3yy, t31, p.i3xy * t30)),
+            t30 * fma(p.i3xz, t32, fma(p.i3xy, t31, p.i3xx * t30)),
+        ),
+    );
     let t155 = p.m3 * t140;
     let t156 = p.m3 * t141;
     let t157 = p.m3 * t142;
-    let t158 = p.m3 * (t140 * t140 + t141 * t141 + t142 * t142);
-    let t159 = t149 - t140 * t155 + t158;
-    let t160 = t150 - t141 * t155;
-    let t161 = t151 - t142 * t155;
-    let t162 = t152 + t158 - t141 * t156;
-    let t163 = t153 - t142 * t156;
-    let t164 = t154 + t158 - t142 * t157;
-    let t165 = t131 + t129 * t142 - t130 * t141;
-    let t166 = t132 + t130 * t140 - t128 * t142;
-    let t167 = t133 + t128 * t141 - t129 * t140;
+    let t158 = p.m3 * fma(t142, t142, fma(t141, t141, t140 * t140));
+    let t159 = fma(-t140, t155, t149) + t158;
+    let t160 = fma(-t141, t155, t150);
+    let t161 = fma(-t142, t155, t151);
+    let t162 = fma(-t141, t156, t152 + t158);
+    let t163 = fma(-t142, t156, t153);
+    let t164 = fma(-t142, t157, t154 + t158);
+    let t165 = fma(-t130, t141, fma(t129, t142, t131));
+    let t166 = fma(-t128, t142, fma(t130, t140, t132));
+    let t167 = fma(-t129, t140, fma(t128, t141, t133));
     let t168 = t129 * t151;
     let t169 = t130 * t150;
     let t170 = t128 * t153;
     let t171 = p.m3 * t165;
     let t172 = p.m3 * t166;
     let t173 = p.m3 * t167;
-    let t174 = p.m3 * (t140 * t165 + t141 * t166 + t142 * t167);
-    let t175 = t41 * t44 - t40 * t45;
-    let t176 = t36 * t45 - t37 * t44;
-    let t177 = t37 * t40 - t36 * t41;
-    let t178 = t128 + dq4 * t36;
-    let t179 = t129 + dq4 * t40;
-    let t180 = t130 + dq4 * t44;
-    let t181 = t131 + dq4 * t175;
-    let t182 = t132 + dq4 * t176;
-    let t183 = t133 + dq4 * t177;
-    let t184 = t44 * t179 - t40 * t180;
-    let t185 = t36 * t180 - t44 * t178;
-    let t186 = t40 * t178 - t36 * t179;
-    let t187 = t177 * t179 - t176 * t180 + t44 * t182 - t40 * t183;
-    let t188 = t175 * t180 - t177 * t178 + t36 * t183 - t44 * t181;
-    let t189 = t176 * t178 - t175 * t179 + t40 * t181 - t36 * t182;
-    let t190 = t37 + p.c4x * t34 + p.c4y * t35 + p.c4z * t36;
-    let t191 = t41 + p.c4x * t38 + p.c4y * t39 + p.c4z * t40;
-    let t192 = t45 + p.c4x * t42 + p.c4y * t43 + p.c4z * t44;
-    let t193 = p.i4xx * t34 + p.i4xy * t35 + p.i4xz * t36;
-    let t194 = p.i4xy * t34 + p.i4yy * t35 + p.i4yz * t36;
-    let t195 = p.i4xz * t34 + p.i4yz * t35 + p.i4zz * t36;
-    let t196 = p.i4xx * t38 + p.i4xy * t39 + p.i4xz * t40;
-    let t197 = p.i4xy * t38 + p.i4yy * t39 + p.i4yz * t40;
-    let t198 = p.i4xz * t38 + p.i4yz * t39 + p.i4zz * t40;
-    let t199 = t34 * t193 + t35 * t194 + t36 * t195;
-    let t200 = t38 * t193 + t39 * t194 + t40 * t195;
-    let t201 = t42 * t193 + t43 * t194 + t44 * t195;
-    let t202 = t38 * t196 + t39 * t197 + t40 * t198;
-    let t203 = t42 * t196 + t43 * t197 + t44 * t198;
-    let t204 = t42 * (p.i4xx * t42 + p.i4xy * t43 + p.i4xz * t44)
-        + t43 * (p.i4xy * t42 + p.i4yy * t43 + p.i4yz * t44)
-        + t44 * (p.i4xz * t42 + p.i4yz * t43 + p.i4zz * t44);
+    let t174 = p.m3 * fma(t142, t167, fma(t141, t166, t140 * t165));
+    let t175 = fma(-t40, t45, t41 * t44);
+    let t176 = fma(-t37, t44, t36 * t45);
+    let t177 = fma(-t36, t41, t37 * t40);
+    let t178 = fma(dq4, t36, t128);
+    let t179 = fma(dq4, t40, t129);
+    let t180 = fma(dq4, t44, t130);
+    let t181 = fma(dq4, t175, t131);
+    let t182 = fma(dq4, t176, t132);
+    let t183 = fma(dq4, t177, t133);
+    let t184 = fma(-t40, t180, t44 * t179);
+    let t185 = fma(-t44, t178, t36 * t180);
+    let t186 = fma(-t36, t179, t40 * t178);
+    let t187 = fma(-t40, t183, fma(t44, t182, fma(-t176, t180, t177 * t179)));
+    let t188 = fma(-t44, t181, fma(t36, t183, fma(-t177, t178, t175 * t180)));
+    let t189 = fma(-t36, t182, fma(t40, t181, fma(-t175, t179, t176 * t178)));
+    let t190 = fma(p.c4z, t36, fma(p.c4y, t35, fma(p.c4x, t34, t37)));
+    let t191 = fma(p.c4z, t40, fma(p.c4y, t39, fma(p.c4x, t38, t41)));
+    let t192 = fma(p.c4z, t44, fma(p.c4y, t43, fma(p.c4x, t42, t45)));
+    let t193 = fma(p.i4xz, t36, fma(p.i4xy, t35, p.i4xx * t34));
+    let t194 = fma(p.i4yz, t36, fma(p.i4yy, t35, p.i4xy * t34));
+    let t195 = fma(p.i4zz, t36, fma(p.i4yz, t35, p.i4xz * t34));
+    let t196 = fma(p.i4xz, t40, fma(p.i4xy, t39, p.i4xx * t38));
+    let t197 = fma(p.i4yz, t40, fma(p.i4yy, t39, p.i4xy * t38));
+    let t198 = fma(p.i4zz, t40, fma(p.i4yz, t39, p.i4xz * t38));
+    let t199 = fma(t36, t195, fma(t35, t194, t34 * t193));
+    let t200 = fma(t40, t195, fma(t39, t194, t38 * t193));
+    let t201 = fma(t44, t195, fma(t43, t194, t42 * t193));
+    let t202 = fma(t40, t198, fma(t39, t197, t38 * t196));
+    let t203 = fma(t44, t198, fma(t43, t197, t42 * t196));
+    let t204 = fma(
+        t44,
+        fma(p.i4zz, t44, fma(p.i4yz, t43, p.i4xz * t42)),
+        fma(
+            t43,
+            fma(p.i4yz, t44, fma(p.i4yy, t43, p.i4xy * t42)),
+            t42 * fma(p.i4xz, t44, fma(p.i4xy, t43, p.i4xx * t42)),
+        ),
+    );
     let t205 = p.m4 * t190;
     let t206 = p.m4 * t191;
     let t207 = p.m4 * t192;
-    let t208 = p.m4 * (t190 * t190 + t191 * t191 + t192 * t192);
-    let t209 = t199 - t190 * t205 + t208;
-    let t210 = t200 - t191 * t205;
-    let t211 = t201 - t192 * t205;
-    let t212 = t202 + t208 - t191 * t206;
-    let t213 = t203 - t192 * t206;
-    let t214 = t204 + t208 - t192 * t207;
-    let t215 = t181 + t179 * t192 - t180 * t191;
-    let t216 = t182 + t180 * t190 - t178 * t192;
-    let t217 = t183 + t178 * t191 - t179 * t190;
+    let t208 = p.m4 * fma(t192, t192, fma(t191, t191, t190 * t190));
+    let t209 = fma(-t190, t205, t199) + t208;
+    let t210 = fma(-t191, t205, t200);
+    let t211 = fma(-t192, t205, t201);
+    let t212 = fma(-t191, t206, t202 + t208);
+    let t213 = fma(-t192, t206, t203);
+    let t214 = fma(-t192, t207, t204 + t208);
+    let t215 = fma(-t180, t191, fma(t179, t192, t181));
+    let t216 = fma(-t178, t192, fma(t180, t190, t182));
+    let t217 = fma(-t179, t190, fma(t178, t191, t183));
     let t218 = t179 * t201;
     let t219 = t180 * t200;
     let t220 = t178 * t203;
     let t221 = p.m4 * t215;
     let t222 = p.m4 * t216;
     let t223 = p.m4 * t217;
-    let t224 = p.m4 * (t190 * t215 + t191 * t216 + t192 * t217);
-    let t225 = t43 * t51 - t39 * t54;
-    let t226 = t35 * t54 - t43 * t48;
-    let t227 = t39 * t48 - t35 * t51;
-    let t228 = t178 + dq5 * t35;
-    let t229 = t179 + dq5 * t39;
-    let t230 = t180 + dq5 * t43;
-    let t231 = t181 + dq5 * t225;
-    let t232 = t182 + dq5 * t226;
-    let t233 = t183 + dq5 * t227;
-    let t234 = t43 * t229 - t39 * t230;
-    let t235 = t35 * t230 - t43 * t228;
-    let t236 = t39 * t228 - t35 * t229;
-    let t237 = t227 * t229 - t226 * t230 + t43 * t232 - t39 * t233;
-    let t238 = t225 * t230 - t227 * t228 + t35 * t233 - t43 * t231;
-    let t239 = t226 * t228 - t225 * t229 + t39 * t231 - t35 * t232;
-    let t240 = t48 + p.c5x * t46 + p.c5y * t47 + p.c5z * t35;
-    let t241 = t51 + p.c5x * t49 + p.c5y * t50 + p.c5z * t39;
-    let t242 = t54 + p.c5x * t52 + p.c5y * t53 + p.c5z * t43;
-    let t243 = p.i5xx * t46 + p.i5xy * t47 + p.i5xz * t35;
-    let t244 = p.i5xy * t46 + p.i5yy * t47 + p.i5yz * t35;
-    let t245 = p.i5xz * t46 + p.i5yz * t47 + p.i5zz * t35;
-    let t246 = p.i5xx * t49 + p.i5xy * t50 + p.i5xz * t39;
-    let t247 = p.i5xy * t49 + p.i5yy * t50 + p.i5yz * t39;
-    let t248 = p.i5xz * t49 + p.i5yz * t50 + p.i5zz * t39;
-    let t249 = t46 * t243 + t47 * t244 + t35 * t245;
-    let t250 = t49 * t243 + t50 * t244 + t39 * t245;
-    let t251 = t52 * t243 + t53 * t244 + t43 * t245;
-    let t252 = t49 * t246 + t50 * t247 + t39 * t248;
-    let t253 = t52 * t246 + t53 * t247 + t43 * t248;
-    let t254 = t52 * (p.i5xx * t52 + p.i5xy * t53 + p.i5xz * t43)
-        + t53 * (p.i5xy * t52 + p.i5yy * t53 + p.i5yz * t43)
-        + t43 * (p.i5xz * t52 + p.i5yz * t53 + p.i5zz * t43);
+    let t224 = p.m4 * fma(t192, t217, fma(t191, t216, t190 * t215));
+    let t225 = fma(-t39, t54, t43 * t51);
+    let t226 = fma(-t43, t48, t35 * t54);
+    let t227 = fma(-t35, t51, t39 * t48);
+    let t228 = fma(dq5, t35, t178);
+    let t229 = fma(dq5, t39, t179);
+    let t230 = fma(dq5, t43, t180);
+    let t231 = fma(dq5, t225, t181);
+    let t232 = fma(dq5, t226, t182);
+    let t233 = fma(dq5, t227, t183);
+    let t234 = fma(-t39, t230, t43 * t229);
+    let t235 = fma(-t43, t228, t35 * t230);
+    let t236 = fma(-t35, t229, t39 * t228);
+    let t237 = fma(-t39, t233, fma(t43, t232, fma(-t226, t230, t227 * t229)));
+    let t238 = fma(-t43, t231, fma(t35, t233, fma(-t227, t228, t225 * t230)));
+    let t239 = fma(-t35, t232, fma(t39, t231, fma(-t225, t229, t226 * t228)));
+    let t240 = fma(p.c5z, t35, fma(p.c5y, t47, fma(p.c5x, t46, t48)));
+    let t241 = fma(p.c5z, t39, fma(p.c5y, t50, fma(p.c5x, t49, t51)));
+    let t242 = fma(p.c5z, t43, fma(p.c5y, t53, fma(p.c5x, t52, t54)));
+    let t243 = fma(p.i5xz, t35, fma(p.i5xy, t47, p.i5xx * t46));
+    let t244 = fma(p.i5yz, t35, fma(p.i5yy, t47, p.i5xy * t46));
+    let t245 = fma(p.i5zz, t35, fma(p.i5yz, t47, p.i5xz * t46));
+    let t246 = fma(p.i5xz, t39, fma(p.i5xy, t50, p.i5xx * t49));
+    let t247 = fma(p.i5yz, t39, fma(p.i5yy, t50, p.i5xy * t49));
+    let t248 = fma(p.i5zz, t39, fma(p.i5yz, t50, p.i5xz * t49));
+    let t249 = fma(t35, t245, fma(t47, t244, t46 * t243));
+    let t250 = fma(t39, t245, fma(t50, t244, t49 * t243));
+    let t251 = fma(t43, t245, fma(t53, t244, t52 * t243));
+    let t252 = fma(t39, t248, fma(t50, t247, t49 * t246));
+    let t253 = fma(t43, t248, fma(t53, t247, t52 * t246));
+    let t254 = fma(
+        t43,
+        fma(p.i5zz, t43, fma(p.i5yz, t53, p.i5xz * t52)),
+        fma(
+            t53,
+            fma(p.i5yz, t43, fma(p.i5yy, t53, p.i5xy * t52)),
+            t52 * fma(p.i5xz, t43, fma(p.i5xy, t53, p.i5xx * t52)),
+        ),
+    );
     let t255 = p.m5 * t240;
     let t256 = p.m5 * t241;
     let t257 = p.m5 * t242;
-    let t258 = p.m5 * (t240 * t240 + t241 * t241 + t242 * t242);
-    let t259 = t249 - t240 * t255 + t258;
-    let t260 = t250 - t241 * t255;
-    let t261 = t251 - t242 * t255;
-    let t262 = t252 + t258 - t241 * t256;
-    let t263 = t253 - t242 * t256;
-    let t264 = t254 + t258 - t242 * t257;
-    let t265 = t231 + t229 * t242 - t230 * t241;
-    let t266 = t232 + t230 * t240 - t228 * t242;
-    let t267 = t233 + t228 * t241 - t229 * t240;
+    let t258 = p.m5 * fma(t242, t242, fma(t241, t241, t240 * t240));
+    let t259 = fma(-t240, t255, t249) + t258;
+    let t260 = fma(-t241, t255, t250);
+    let t261 = fma(-t242, t255, t251);
+    let t262 = fma(-t241, t256, t252 + t258);
+    let t263 = fma(-t242, t256, t253);
+    let t264 = fma(-t242, t257, t254 + t258);
+    let t265 = fma(-t230, t241, fma(t229, t242, t231));
+    let t266 = fma(-t228, t242, fma(t230, t240, t232));
+    let t267 = fma(-t229, t240, fma(t228, t241, t233));
     let t268 = t229 * t251;
     let t269 = t230 * t250;
     let t270 = t228 * t253;
     let t271 = p.m5 * t265;
     let t272 = p.m5 * t266;
     let t273 = p.m5 * t267;
-    let t274 = p.m5 * (t240 * t265 + t241 * t266 + t242 * t267);
-    let t275 = t51 * t63 - t54 * t60;
-    let t276 = t54 * t57 - t48 * t63;
-    let t277 = t48 * t60 - t51 * t57;
-    let t278 = t228 + dq6 * t57;
-    let t279 = t229 + dq6 * t60;
-    let t280 = t230 + dq6 * t63;
-    let t281 = t231 + dq6 * t275;
-    let t282 = t232 + dq6 * t276;
-    let t283 = t233 + dq6 * t277;
-    let t284 = t63 * t279 - t60 * t280;
-    let t285 = t57 * t280 - t63 * t278;
-    let t286 = t60 * t278 - t57 * t279;
-    let t287 = t277 * t279 - t276 * t280 + t63 * t282 - t60 * t283;
-    let t288 = t275 * t280 - t277 * t278 + t57 * t283 - t63 * t281;
-    let t289 = t276 * t278 - t275 * t279 + t60 * t281 - t57 * t282;
-    let t290 = t48 + p.c6x * t55 + p.c6y * t56 + p.c6z * t57;
-    let t291 = t51 + p.c6x * t58 + p.c6y * t59 + p.c6z * t60;
-    let t292 = t54 + p.c6x * t61 + p.c6y * t62 + p.c6z * t63;
-    let t293 = p.i6xx * t55 + p.i6xy * t56 + p.i6xz * t57;
-    let t294 = p.i6xy * t55 + p.i6yy * t56 + p.i6yz * t57;
-    let t295 = p.i6xz * t55 + p.i6yz * t56 + p.i6zz * t57;
-    let t296 = p.i6xx * t58 + p.i6xy * t59 + p.i6xz * t60;
-    let t297 = p.i6xy * t58 + p.i6yy * t59 + p.i6yz * t60;
-    let t298 = p.i6xz * t58 + p.i6yz * t59 + p.i6zz * t60;
-    let t299 = t55 * t293 + t56 * t294 + t57 * t295;
-    let t300 = t58 * t293 + t59 * t294 + t60 * t295;
-    let t301 = t61 * t293 + t62 * t294 + t63 * t295;
-    let t302 = t58 * t296 + t59 * t297 + t60 * t298;
-    let t303 = t61 * t296 + t62 * t297 + t63 * t298;
-    let t304 = t61 * (p.i6xx * t61 + p.i6xy * t62 + p.i6xz * t63)
-        + t62 * (p.i6xy * t61 + p.i6yy * t62 + p.i6yz * t63)
-        + t63 * (p.i6xz * t61 + p.i6yz * t62 + p.i6zz * t63);
+    let t274 = p.m5 * fma(t242, t267, fma(t241, t266, t240 * t265));
+    let t275 = fma(-t54, t60, t51 * t63);
+    let t276 = fma(-t48, t63, t54 * t57);
+    let t277 = fma(-t51, t57, t48 * t60);
+    let t278 = fma(dq6, t57, t228);
+    let t279 = fma(dq6, t60, t229);
+    let t280 = fma(dq6, t63, t230);
+    let t281 = fma(dq6, t275, t231);
+    let t282 = fma(dq6, t276, t232);
+    let t283 = fma(dq6, t277, t233);
+    let t284 = fma(-t60, t280, t63 * t279);
+    let t285 = fma(-t63, t278, t57 * t280);
+    let t286 = fma(-t57, t279, t60 * t278);
+    let t287 = fma(-t60, t283, fma(t63, t282, fma(-t276, t280, t277 * t279)));
+    let t288 = fma(-t63, t281, fma(t57, t283, fma(-t277, t278, t275 * t280)));
+    let t289 = fma(-t57, t282, fma(t60, t281, fma(-t275, t279, t276 * t278)));
+    let t290 = fma(p.c6z, t57, fma(p.c6y, t56, fma(p.c6x, t55, t48)));
+    let t291 = fma(p.c6z, t60, fma(p.c6y, t59, fma(p.c6x, t58, t51)));
+    let t292 = fma(p.c6z, t63, fma(p.c6y, t62, fma(p.c6x, t61, t54)));
+    let t293 = fma(p.i6xz, t57, fma(p.i6xy, t56, p.i6xx * t55));
+    let t294 = fma(p.i6yz, t57, fma(p.i6yy, t56, p.i6xy * t55));
+    let t295 = fma(p.i6zz, t57, fma(p.i6yz, t56, p.i6xz * t55));
+    let t296 = fma(p.i6xz, t60, fma(p.i6xy, t59, p.i6xx * t58));
+    let t297 = fma(p.i6yz, t60, fma(p.i6yy, t59, p.i6xy * t58));
+    let t298 = fma(p.i6zz, t60, fma(p.i6yz, t59, p.i6xz * t58));
+    let t299 = fma(t57, t295, fma(t56, t294, t55 * t293));
+    let t300 = fma(t60, t295, fma(t59, t294, t58 * t293));
+    let t301 = fma(t63, t295, fma(t62, t294, t61 * t293));
+    let t302 = fma(t60, t298, fma(t59, t297, t58 * t296));
+    let t303 = fma(t63, t298, fma(t62, t297, t61 * t296));
+    let t304 = fma(
+        t63,
+        fma(p.i6zz, t63, fma(p.i6yz, t62, p.i6xz * t61)),
+        fma(
+            t62,
+            fma(p.i6yz, t63, fma(p.i6yy, t62, p.i6xy * t61)),
+            t61 * fma(p.i6xz, t63, fma(p.i6xy, t62, p.i6xx * t61)),
+        ),
+    );
     let t305 = p.m6 * t290;
     let t306 = p.m6 * t291;
     let t307 = p.m6 * t292;
-    let t308 = p.m6 * (t290 * t290 + t291 * t291 + t292 * t292);
-    let t309 = t299 - t290 * t305 + t308;
-    let t310 = t300 - t291 * t305;
-    let t311 = t301 - t292 * t305;
-    let t312 = t302 + t308 - t291 * t306;
-    let t313 = t303 - t292 * t306;
-    let t314 = t304 + t308 - t292 * t307;
-    let t315 = t281 + t279 * t292 - t280 * t291;
-    let t316 = t282 + t280 * t290 - t278 * t292;
-    let t317 = t283 + t278 * t291 - t279 * t290;
+    let t308 = p.m6 * fma(t292, t292, fma(t291, t291, t290 * t290));
+    let t309 = fma(-t290, t305, t299) + t308;
+    let t310 = fma(-t291, t305, t300);
+    let t311 = fma(-t292, t305, t301);
+    let t312 = fma(-t291, t306, t302 + t308);
+    let t313 = fma(-t292, t306, t303);
+    let t314 = fma(-t292, t307, t304 + t308);
+    let t315 = fma(-t280, t291, fma(t279, t292, t281));
+    let t316 = fma(-t278, t292, fma(t280, t290, t282));
+    let t317 = fma(-t279, t290, fma(t278, t291, t283));
     let t318 = t279 * t301;
     let t319 = t280 * t300;
     let t320 = t278 * t303;
     let t321 = p.m6 * t315;
     let t322 = p.m6 * t316;
     let t323 = p.m6 * t317;
-    let t324 = p.m6 * (t290 * t315 + t291 * t316 + t292 * t317);
-    let t325 = t71 * t74 - t70 * t75;
-    let t326 = t66 * t75 - t67 * t74;
-    let t327 = t67 * t70 - t66 * t71;
-    let t328 = t278 + dq7 * t66;
-    let t329 = t279 + dq7 * t70;
-    let t330 = t280 + dq7 * t74;
-    let t331 = t281 + dq7 * t325;
-    let t332 = t282 + dq7 * t326;
-    let t333 = t283 + dq7 * t327;
-    let t334 = t74 * t329 - t70 * t330;
-    let t335 = t66 * t330 - t74 * t328;
-    let t336 = t70 * t328 - t66 * t329;
-    let t337 = t327 * t329 - t326 * t330 + t74 * t332 - t70 * t333;
-    let t338 = t325 * t330 - t327 * t328 + t66 * t333 - t74 * t331;
-    let t339 = t326 * t328 - t325 * t329 + t70 * t331 - t66 * t332;
-    let t340 = t67 + p.c7x * t64 + p.c7y * t65 + p.c7z * t66;
-    let t341 = t71 + p.c7x * t68 + p.c7y * t69 + p.c7z * t70;
-    let t342 = t75 + p.c7x * t72 + p.c7y * t73 + p.c7z * t74;
-    let t343 = p.i7xx * t64 + p.i7xy * t65 + p.i7xz * t66;
-    let t344 = p.i7xy * t64 + p.i7yy * t65 + p.i7yz * t66;
-    let t345 = p.i7xz * t64 + p.i7yz * t65 + p.i7zz * t66;
-    let t346 = p.i7xx * t68 + p.i7xy * t69 + p.i7xz * t70;
-    let t347 = p.i7xy * t68 + p.i7yy * t69 + p.i7yz * t70;
-    let t348 = p.i7xz * t68 + p.i7yz * t69 + p.i7zz * t70;
-    let t349 = t64 * t343 + t65 * t344 + t66 * t345;
-    let t350 = t68 * t343 + t69 * t344 + t70 * t345;
-    let t351 = t72 * t343 + t73 * t344 + t74 * t345;
-    let t352 = t68 * t346 + t69 * t347 + t70 * t348;
-    let t353 = t72 * t346 + t73 * t347 + t74 * t348;
-    let t354 = t72 * (p.i7xx * t72 + p.i7xy * t73 + p.i7xz * t74)
-        + t73 * (p.i7xy * t72 + p.i7yy * t73 + p.i7yz * t74)
-        + t74 * (p.i7xz * t72 + p.i7yz * t73 + p.i7zz * t74);
+    let t324 = p.m6 * fma(t292, t317, fma(t291, t316, t290 * t315));
+    let t325 = fma(-t70, t75, t71 * t74);
+    let t326 = fma(-t67, t74, t66 * t75);
+    let t327 = fma(-t66, t71, t67 * t70);
+    let t328 = fma(dq7, t66, t278);
+    let t329 = fma(dq7, t70, t279);
+    let t330 = fma(dq7, t74, t280);
+    let t331 = fma(dq7, t325, t281);
+    let t332 = fma(dq7, t326, t282);
+    let t333 = fma(dq7, t327, t283);
+    let t334 = fma(-t70, t330, t74 * t329);
+    let t335 = fma(-t74, t328, t66 * t330);
+    let t336 = fma(-t66, t329, t70 * t328);
+    let t337 = fma(-t70, t333, fma(t74, t332, fma(-t326, t330, t327 * t329)));
+    let t338 = fma(-t74, t331, fma(t66, t333, fma(-t327, t328, t325 * t330)));
+    let t339 = fma(-t66, t332, fma(t70, t331, fma(-t325, t329, t326 * t328)));
+    let t340 = fma(p.c7z, t66, fma(p.c7y, t65, fma(p.c7x, t64, t67)));
+    let t341 = fma(p.c7z, t70, fma(p.c7y, t69, fma(p.c7x, t68, t71)));
+    let t342 = fma(p.c7z, t74, fma(p.c7y, t73, fma(p.c7x, t72, t75)));
+    let t343 = fma(p.i7xz, t66, fma(p.i7xy, t65, p.i7xx * t64));
+    let t344 = fma(p.i7yz, t66, fma(p.i7yy, t65, p.i7xy * t64));
+    let t345 = fma(p.i7zz, t66, fma(p.i7yz, t65, p.i7xz * t64));
+    let t346 = fma(p.i7xz, t70, fma(p.i7xy, t69, p.i7xx * t68));
+    let t347 = fma(p.i7yz, t70, fma(p.i7yy, t69, p.i7xy * t68));
+    let t348 = fma(p.i7zz, t70, fma(p.i7yz, t69, p.i7xz * t68));
+    let t349 = fma(t66, t345, fma(t65, t344, t64 * t343));
+    let t350 = fma(t70, t345, fma(t69, t344, t68 * t343));
+    let t351 = fma(t74, t345, fma(t73, t344, t72 * t343));
+    let t352 = fma(t70, t348, fma(t69, t347, t68 * t346));
+    let t353 = fma(t74, t348, fma(t73, t347, t72 * t346));
+    let t354 = fma(
+        t74,
+        fma(p.i7zz, t74, fma(p.i7yz, t73, p.i7xz * t72)),
+        fma(
+            t73,
+            fma(p.i7yz, t74, fma(p.i7yy, t73, p.i7xy * t72)),
+            t72 * fma(p.i7xz, t74, fma(p.i7xy, t73, p.i7xx * t72)),
+        ),
+    );
     let t355 = p.m7 * t340;
     let t356 = p.m7 * t341;
     let t357 = p.m7 * t342;
-    let t358 = p.m7 * (t340 * t340 + t341 * t341 + t342 * t342);
-    let t359 = t349 - t340 * t355 + t358;
-    let t360 = t350 - t341 * t355;
-    let t361 = t351 - t342 * t355;
-    let t362 = t352 + t358 - t341 * t356;
-    let t363 = t353 - t342 * t356;
-    let t364 = t354 + t358 - t342 * t357;
-    let t365 = t331 + t329 * t342 - t330 * t341;
-    let t366 = t332 + t330 * t340 - t328 * t342;
-    let t367 = t333 + t328 * t341 - t329 * t340;
+    let t358 = p.m7 * fma(t342, t342, fma(t341, t341, t340 * t340));
+    let t359 = fma(-t340, t355, t349) + t358;
+    let t360 = fma(-t341, t355, t350);
+    let t361 = fma(-t342, t355, t351);
+    let t362 = fma(-t341, t356, t352 + t358);
+    let t363 = fma(-t342, t356, t353);
+    let t364 = fma(-t342, t357, t354 + t358);
+    let t365 = fma(-t330, t341, fma(t329, t342, t331));
+    let t366 = fma(-t328, t342, fma(t330, t340, t332));
+    let t367 = fma(-t329, t340, fma(t328, t341, t333));
     let t368 = t329 * t351;
     let t369 = t330 * t350;
     let t370 = t328 * t353;
     let t371 = p.m7 * t365;
     let t372 = p.m7 * t366;
     let t373 = p.m7 * t367;
-    let t374 = p.m7 * (t340 * t365 + t341 * t366 + t342 * t367);
-    let t375 = 2.0 * t368 - 2.0 * t369 + 2.0 * t374 - 2.0 * t340 * t371;
-    let t376 = t330 * t349 - t328 * t351 + t329 * t353 - t330 * t352 - t341 * t371
-        - t340 * t372;
-    let t377 = t328 * t350 - t329 * t349 + t329 * t354 - t330 * t353 - t342 * t371
-        - t340 * t373;
-    let t378 = 2.0 * t369 - 2.0 * t370 + 2.0 * t374 - 2.0 * t341 * t372;
-    let t379 = t328 * t352 - t329 * t350 + t330 * t351 - t328 * t354 - t342 * t372
-        - t341 * t373;
-    let t380 = 2.0 * t370 - 2.0 * t368 + 2.0 * t374 - 2.0 * t342 * t373;
-    let t381 = t328 * t359 + t329 * t360 + t330 * t361 + t333 * t356 - t332 * t357;
-    let t382 = t328 * t360 + t329 * t362 + t330 * t363 + t331 * t357 - t333 * t355;
-    let t383 = t328 * t361 + t329 * t363 + t330 * t364 + t332 * t355 - t331 * t356;
-    let t384 = p.m7 * t331 - t330 * t356 + t329 * t357;
-    let t385 = p.m7 * t332 - t328 * t357 + t330 * t355;
-    let t386 = p.m7 * t333 - t329 * t355 + t328 * t356;
-    let t387 = t66 * t359 + t70 * t360 + t74 * t361 + t327 * t356 - t326 * t357;
-    let t388 = t66 * t360 + t70 * t362 + t74 * t363 + t325 * t357 - t327 * t355;
-    let t389 = t66 * t361 + t70 * t363 + t74 * t364 + t326 * t355 - t325 * t356;
-    let t390 = p.m7 * t325 - t74 * t356 + t70 * t357;
-    let t391 = p.m7 * t326 - t66 * t357 + t74 * t355;
-    let t392 = p.m7 * t327 - t70 * t355 + t66 * t356;
+    let t374 = p.m7 * fma(t342, t367, fma(t341, t366, t340 * t365));
+    let t375 = fma(-2.0 * t340, t371, fma(2.0, t374, fma(-2.0, t369, 2.0 * t368)));
+    let t0_f = fma(-t330, t352, fma(t329, t353, fma(-t328, t351, t330 * t349)));
+    let t376 = fma(-t340, t372, fma(-t341, t371, t0_f));
+    let t1_f = fma(-t330, t353, fma(t329, t354, fma(-t329, t349, t328 * t350)));
+    let t377 = fma(-t340, t373, fma(-t342, t371, t1_f));
+    let t378 = fma(-2.0 * t341, t372, fma(2.0, t374, fma(-2.0, t370, 2.0 * t369)));
+    let t2_f = fma(-t328, t354, fma(t330, t351, fma(-t329, t350, t328 * t352)));
+    let t379 = fma(-t341, t373, fma(-t342, t372, t2_f));
+    let t380 = fma(-2.0 * t342, t373, fma(2.0, t374, fma(-2.0, t368, 2.0 * t370)));
+    let t3_f = fma(t333, t356, fma(t330, t361, fma(t329, t360, t328 * t359)));
+    let t381 = fma(-t332, t357, t3_f);
+    let t4_f = fma(t331, t357, fma(t330, t363, fma(t329, t362, t328 * t360)));
+    let t382 = fma(-t333, t355, t4_f);
+    let t5_f = fma(t332, t355, fma(t330, t364, fma(t329, t363, t328 * t361)));
+    let t383 = fma(-t331, t356, t5_f);
+    let t384 = fma(t329, t357, fma(-t330, t356, p.m7 * t331));
+    let t385 = fma(t330, t355, fma(-t328, t357, p.m7 * t332));
+    let t386 = fma(t328, t356, fma(-t329, t355, p.m7 * t333));
+    let t6_f = fma(t327, t356, fma(t74, t361, fma(t70, t360, t66 * t359)));
+    let t387 = fma(-t326, t357, t6_f);
+    let t7_f = fma(t325, t357, fma(t74, t363, fma(t70, t362, t66 * t360)));
+    let t388 = fma(-t327, t355, t7_f);
+    let t8_f = fma(t326, t355, fma(t74, t364, fma(t70, t363, t66 * t361)));
+    let t389 = fma(-t325, t356, t8_f);
+    let t390 = fma(t70, t357, fma(-t74, t356, p.m7 * t325));
+    let t391 = fma(t74, t355, fma(-t66, t357, p.m7 * t326));
+    let t392 = fma(t66, t356, fma(-t70, t355, p.m7 * t327));
     let t393 = t66 * t375;
     let t394 = t70 * t376;
     let t395 = t74 * t377;
@@ -3639,30 +4461,39 @@ pub fn state_matrices(
     let t429 = t66 * t386;
     let t430 = t66 * t385;
     let t431 = t70 * t384;
-    let t432 = t334 * t359 + t335 * t360 + t336 * t361 + t339 * t356 - t338 * t357
-        + 0.5 * t393 + 0.5 * t394 + 0.5 * t395 + 0.5 * t402 - 0.5 * t403 + 0.5 * t414
-        - 0.5 * t415 + 0.5 * t420 - 0.5 * t421;
-    let t433 = t334 * t360 + t335 * t362 + t336 * t363 + t337 * t357 - t339 * t355
-        + 0.5 * t396 + 0.5 * t397 + 0.5 * t398 + 0.5 * t404 - 0.5 * t405 + 0.5 * t416
-        - 0.5 * t417 + 0.5 * t422 - 0.5 * t423;
-    let t434 = t334 * t361 + t335 * t363 + t336 * t364 + t338 * t355 - t337 * t356
-        + 0.5 * t399 + 0.5 * t400 + 0.5 * t401 + 0.5 * t406 - 0.5 * t407 + 0.5 * t418
-        - 0.5 * t419 + 0.5 * t424 - 0.5 * t425;
-    let t435 = p.m7 * t337 - t336 * t356 + t335 * t357 - 0.5 * t408 + 0.5 * t409
-        + 0.5 * t426 - 0.5 * t427;
-    let t436 = p.m7 * t338 - t334 * t357 + t336 * t355 - 0.5 * t410 + 0.5 * t411
-        + 0.5 * t428 - 0.5 * t429;
-    let t437 = p.m7 * t339 - t335 * t355 + t334 * t356 - 0.5 * t412 + 0.5 * t413
-        + 0.5 * t430 - 0.5 * t431;
-    let t438 = 0.5 * t393 + 0.5 * t394 + 0.5 * t395 + 0.5 * t402 - 0.5 * t403
-        - 0.5 * t414 + 0.5 * t415 - 0.5 * t420 + 0.5 * t421;
-    let t439 = 0.5 * t396 + 0.5 * t397 + 0.5 * t398 + 0.5 * t404 - 0.5 * t405
-        - 0.5 * t416 + 0.5 * t417 - 0.5 * t422 + 0.5 * t423;
-    let t440 = 0.5 * t399 + 0.5 * t400 + 0.5 * t401 + 0.5 * t406 - 0.5 * t407
-        - 0.5 * t418 + 0.5 * t419 - 0.5 * t424 + 0.5 * t425;
-    let t441 = 0.5 * t409 - 0.5 * t408 - 0.5 * t426 + 0.5 * t427;
-    let t442 = 0.5 * t411 - 0.5 * t410 - 0.5 * t428 + 0.5 * t429;
-    let t443 = 0.5 * t413 - 0.5 * t412 - 0.5 * t430 + 0.5 * t431;
+    let t9_f = fma(t339, t356, fma(t336, t361, fma(t335, t360, t334 * t359)));
+    let t10_f = fma(0.5, t394, fma(0.5, t393, fma(-t338, t357, t9_f)));
+    let t11_f = fma(-0.5, t403, fma(0.5, t402, fma(0.5, t395, t10_f)));
+    let t12_f = fma(0.5, t420, fma(-0.5, t415, fma(0.5, t414, t11_f)));
+    let t432 = fma(-0.5, t421, t12_f);
+    let t13_f = fma(t337, t357, fma(t336, t363, fma(t335, t362, t334 * t360)));
+    let t14_f = fma(0.5, t397, fma(0.5, t396, fma(-t339, t355, t13_f)));
+    let t15_f = fma(-0.5, t405, fma(0.5, t404, fma(0.5, t398, t14_f)));
+    let t16_f = fma(0.5, t422, fma(-0.5, t417, fma(0.5, t416, t15_f)));
+    let t433 = fma(-0.5, t423, t16_f);
+    let t17_f = fma(t338, t355, fma(t336, t364, fma(t335, t363, t334 * t361)));
+    let t18_f = fma(0.5, t400, fma(0.5, t399, fma(-t337, t356, t17_f)));
+    let t19_f = fma(-0.5, t407, fma(0.5, t406, fma(0.5, t401, t18_f)));
+    let t20_f = fma(0.5, t424, fma(-0.5, t419, fma(0.5, t418, t19_f)));
+    let t434 = fma(-0.5, t425, t20_f);
+    let t21_f = fma(-0.5, t408, fma(t335, t357, fma(-t336, t356, p.m7 * t337)));
+    let t435 = fma(-0.5, t427, fma(0.5, t426, fma(0.5, t409, t21_f)));
+    let t22_f = fma(-0.5, t410, fma(t336, t355, fma(-t334, t357, p.m7 * t338)));
+    let t436 = fma(-0.5, t429, fma(0.5, t428, fma(0.5, t411, t22_f)));
+    let t23_f = fma(-0.5, t412, fma(t334, t356, fma(-t335, t355, p.m7 * t339)));
+    let t437 = fma(-0.5, t431, fma(0.5, t430, fma(0.5, t413, t23_f)));
+    let t24_f = fma(0.5, t402, fma(0.5, t395, fma(0.5, t394, 0.5 * t393)));
+    let t25_f = fma(0.5, t415, fma(-0.5, t414, fma(-0.5, t403, t24_f)));
+    let t438 = fma(0.5, t421, fma(-0.5, t420, t25_f));
+    let t26_f = fma(0.5, t404, fma(0.5, t398, fma(0.5, t397, 0.5 * t396)));
+    let t27_f = fma(0.5, t417, fma(-0.5, t416, fma(-0.5, t405, t26_f)));
+    let t439 = fma(0.5, t423, fma(-0.5, t422, t27_f));
+    let t28_f = fma(0.5, t406, fma(0.5, t401, fma(0.5, t400, 0.5 * t399)));
+    let t29_f = fma(0.5, t419, fma(-0.5, t418, fma(-0.5, t407, t28_f)));
+    let t440 = fma(0.5, t425, fma(-0.5, t424, t29_f));
+    let t441 = fma(0.5, t427, fma(-0.5, t426, fma(-0.5, t408, 0.5 * t409)));
+    let t442 = fma(0.5, t429, fma(-0.5, t428, fma(-0.5, t410, 0.5 * t411)));
+    let t443 = fma(0.5, t431, fma(-0.5, t430, fma(-0.5, t412, 0.5 * t413)));
     let t444 = p.m6 + p.m7;
     let t445 = t305 + t355;
     let t446 = t306 + t356;
@@ -3676,30 +4507,36 @@ pub fn state_matrices(
     let t454 = t321 + t371;
     let t455 = t322 + t372;
     let t456 = t323 + t373;
-    let t457 = (2.0 * t318 - 2.0 * t319 + 2.0 * t324 - 2.0 * t290 * t321) + t375;
-    let t458 = (t280 * t299 - t278 * t301 + t279 * t303 - t280 * t302 - t291 * t321
-        - t290 * t322) + t376;
-    let t459 = (t278 * t300 - t279 * t299 + t279 * t304 - t280 * t303 - t292 * t321
-        - t290 * t323) + t377;
-    let t460 = (2.0 * t319 - 2.0 * t320 + 2.0 * t324 - 2.0 * t291 * t322) + t378;
-    let t461 = (t278 * t302 - t279 * t300 + t280 * t301 - t278 * t304 - t292 * t322
-        - t291 * t323) + t379;
-    let t462 = (2.0 * t320 - 2.0 * t318 + 2.0 * t324 - 2.0 * t292 * t323) + t380;
-    let t463 = (t278 * t309 + t279 * t310 + t280 * t311 + t283 * t306 - t282 * t307)
-        + t381;
-    let t464 = (t278 * t310 + t279 * t312 + t280 * t313 + t281 * t307 - t283 * t305)
-        + t382;
-    let t465 = (t278 * t311 + t279 * t313 + t280 * t314 + t282 * t305 - t281 * t306)
-        + t383;
-    let t466 = (p.m6 * t281 - t280 * t306 + t279 * t307) + t384;
-    let t467 = (p.m6 * t282 - t278 * t307 + t280 * t305) + t385;
-    let t468 = (p.m6 * t283 - t279 * t305 + t278 * t306) + t386;
-    let t469 = t57 * t448 + t60 * t449 + t63 * t450 + t277 * t446 - t276 * t447;
-    let t470 = t57 * t449 + t60 * t451 + t63 * t452 + t275 * t447 - t277 * t445;
-    let t471 = t57 * t450 + t60 * t452 + t63 * t453 + t276 * t445 - t275 * t446;
-    let t472 = t275 * t444 - t63 * t446 + t60 * t447;
-    let t473 = t276 * t444 - t57 * t447 + t63 * t445;
-    let t474 = t277 * t444 - t60 * t445 + t57 * t446;
+    let t457 = fma(-2.0 * t290, t321, fma(2.0, t324, fma(-2.0, t319, 2.0 * t318)))
+        + t375;
+    let t30_f = fma(-t280, t302, fma(t279, t303, fma(-t278, t301, t280 * t299)));
+    let t458 = fma(-t290, t322, fma(-t291, t321, t30_f)) + t376;
+    let t31_f = fma(-t280, t303, fma(t279, t304, fma(-t279, t299, t278 * t300)));
+    let t459 = fma(-t290, t323, fma(-t292, t321, t31_f)) + t377;
+    let t460 = fma(-2.0 * t291, t322, fma(2.0, t324, fma(-2.0, t320, 2.0 * t319)))
+        + t378;
+    let t32_f = fma(-t278, t304, fma(t280, t301, fma(-t279, t300, t278 * t302)));
+    let t461 = fma(-t291, t323, fma(-t292, t322, t32_f)) + t379;
+    let t462 = fma(-2.0 * t292, t323, fma(2.0, t324, fma(-2.0, t318, 2.0 * t320)))
+        + t380;
+    let t33_f = fma(t283, t306, fma(t280, t311, fma(t279, t310, t278 * t309)));
+    let t463 = fma(-t282, t307, t33_f) + t381;
+    let t34_f = fma(t281, t307, fma(t280, t313, fma(t279, t312, t278 * t310)));
+    let t464 = fma(-t283, t305, t34_f) + t382;
+    let t35_f = fma(t282, t305, fma(t280, t314, fma(t279, t313, t278 * t311)));
+    let t465 = fma(-t281, t306, t35_f) + t383;
+    let t466 = fma(t279, t307, fma(-t280, t306, p.m6 * t281)) + t384;
+    let t467 = fma(t280, t305, fma(-t278, t307, p.m6 * t282)) + t385;
+    let t468 = fma(t278, t306, fma(-t279, t305, p.m6 * t283)) + t386;
+    let t36_f = fma(t277, t446, fma(t63, t450, fma(t60, t449, t57 * t448)));
+    let t469 = fma(-t276, t447, t36_f);
+    let t37_f = fma(t275, t447, fma(t63, t452, fma(t60, t451, t57 * t449)));
+    let t470 = fma(-t277, t445, t37_f);
+    let t38_f = fma(t276, t445, fma(t63, t453, fma(t60, t452, t57 * t450)));
+    let t471 = fma(-t275, t446, t38_f);
+    let t472 = fma(t60, t447, fma(-t63, t446, t275 * t444));
+    let t473 = fma(t63, t445, fma(-t57, t447, t276 * t444));
+    let t474 = fma(t57, t446, fma(-t60, t445, t277 * t444));
     let t475 = t57 * t457;
     let t476 = t60 * t458;
     let t477 = t63 * t459;
@@ -3739,30 +4576,39 @@ pub fn state_matrices(
     let t511 = t57 * t468;
     let t512 = t57 * t467;
     let t513 = t60 * t466;
-    let t514 = t284 * t448 + t285 * t449 + t286 * t450 + t289 * t446 - t288 * t447
-        + 0.5 * t475 + 0.5 * t476 + 0.5 * t477 + 0.5 * t484 - 0.5 * t485 + 0.5 * t496
-        - 0.5 * t497 + 0.5 * t502 - 0.5 * t503;
-    let t515 = t284 * t449 + t285 * t451 + t286 * t452 + t287 * t447 - t289 * t445
-        + 0.5 * t478 + 0.5 * t479 + 0.5 * t480 + 0.5 * t486 - 0.5 * t487 + 0.5 * t498
-        - 0.5 * t499 + 0.5 * t504 - 0.5 * t505;
-    let t516 = t284 * t450 + t285 * t452 + t286 * t453 + t288 * t445 - t287 * t446
-        + 0.5 * t481 + 0.5 * t482 + 0.5 * t483 + 0.5 * t488 - 0.5 * t489 + 0.5 * t500
-        - 0.5 * t501 + 0.5 * t506 - 0.5 * t507;
-    let t517 = t287 * t444 - t286 * t446 + t285 * t447 - 0.5 * t490 + 0.5 * t491
-        + 0.5 * t508 - 0.5 * t509;
-    let t518 = t288 * t444 - t284 * t447 + t286 * t445 - 0.5 * t492 + 0.5 * t493
-        + 0.5 * t510 - 0.5 * t511;
-    let t519 = t289 * t444 - t285 * t445 + t284 * t446 - 0.5 * t494 + 0.5 * t495
-        + 0.5 * t512 - 0.5 * t513;
-    let t520 = 0.5 * t475 + 0.5 * t476 + 0.5 * t477 + 0.5 * t484 - 0.5 * t485
-        - 0.5 * t496 + 0.5 * t497 - 0.5 * t502 + 0.5 * t503;
-    let t521 = 0.5 * t478 + 0.5 * t479 + 0.5 * t480 + 0.5 * t486 - 0.5 * t487
-        - 0.5 * t498 + 0.5 * t499 - 0.5 * t504 + 0.5 * t505;
-    let t522 = 0.5 * t481 + 0.5 * t482 + 0.5 * t483 + 0.5 * t488 - 0.5 * t489
-        - 0.5 * t500 + 0.5 * t501 - 0.5 * t506 + 0.5 * t507;
-    let t523 = 0.5 * t491 - 0.5 * t490 - 0.5 * t508 + 0.5 * t509;
-    let t524 = 0.5 * t493 - 0.5 * t492 - 0.5 * t510 + 0.5 * t511;
-    let t525 = 0.5 * t495 - 0.5 * t494 - 0.5 * t512 + 0.5 * t513;
+    let t39_f = fma(t289, t446, fma(t286, t450, fma(t285, t449, t284 * t448)));
+    let t40_f = fma(0.5, t476, fma(0.5, t475, fma(-t288, t447, t39_f)));
+    let t41_f = fma(-0.5, t485, fma(0.5, t484, fma(0.5, t477, t40_f)));
+    let t42_f = fma(0.5, t502, fma(-0.5, t497, fma(0.5, t496, t41_f)));
+    let t514 = fma(-0.5, t503, t42_f);
+    let t43_f = fma(t287, t447, fma(t286, t452, fma(t285, t451, t284 * t449)));
+    let t44_f = fma(0.5, t479, fma(0.5, t478, fma(-t289, t445, t43_f)));
+    let t45_f = fma(-0.5, t487, fma(0.5, t486, fma(0.5, t480, t44_f)));
+    let t46_f = fma(0.5, t504, fma(-0.5, t499, fma(0.5, t498, t45_f)));
+    let t515 = fma(-0.5, t505, t46_f);
+    let t47_f = fma(t288, t445, fma(t286, t453, fma(t285, t452, t284 * t450)));
+    let t48_f = fma(0.5, t482, fma(0.5, t481, fma(-t287, t446, t47_f)));
+    let t49_f = fma(-0.5, t489, fma(0.5, t488, fma(0.5, t483, t48_f)));
+    let t50_f = fma(0.5, t506, fma(-0.5, t501, fma(0.5, t500, t49_f)));
+    let t516 = fma(-0.5, t507, t50_f);
+    let t51_f = fma(-0.5, t490, fma(t285, t447, fma(-t286, t446, t287 * t444)));
+    let t517 = fma(-0.5, t509, fma(0.5, t508, fma(0.5, t491, t51_f)));
+    let t52_f = fma(-0.5, t492, fma(t286, t445, fma(-t284, t447, t288 * t444)));
+    let t518 = fma(-0.5, t511, fma(0.5, t510, fma(0.5, t493, t52_f)));
+    let t53_f = fma(-0.5, t494, fma(t284, t446, fma(-t285, t445, t289 * t444)));
+    let t519 = fma(-0.5, t513, fma(0.5, t512, fma(0.5, t495, t53_f)));
+    let t54_f = fma(0.5, t484, fma(0.5, t477, fma(0.5, t476, 0.5 * t475)));
+    let t55_f = fma(0.5, t497, fma(-0.5, t496, fma(-0.5, t485, t54_f)));
+    let t520 = fma(0.5, t503, fma(-0.5, t502, t55_f));
+    let t56_f = fma(0.5, t486, fma(0.5, t480, fma(0.5, t479, 0.5 * t478)));
+    let t57_f = fma(0.5, t499, fma(-0.5, t498, fma(-0.5, t487, t56_f)));
+    let t521 = fma(0.5, t505, fma(-0.5, t504, t57_f));
+    let t58_f = fma(0.5, t488, fma(0.5, t483, fma(0.5, t482, 0.5 * t481)));
+    let t59_f = fma(0.5, t501, fma(-0.5, t500, fma(-0.5, t489, t58_f)));
+    let t522 = fma(0.5, t507, fma(-0.5, t506, t59_f));
+    let t523 = fma(0.5, t509, fma(-0.5, t508, fma(-0.5, t490, 0.5 * t491)));
+    let t524 = fma(0.5, t511, fma(-0.5, t510, fma(-0.5, t492, 0.5 * t493)));
+    let t525 = fma(0.5, t513, fma(-0.5, t512, fma(-0.5, t494, 0.5 * t495)));
     let t526 = p.m5 + t444;
     let t527 = t255 + t445;
     let t528 = t256 + t446;
@@ -3776,30 +4622,36 @@ pub fn state_matrices(
     let t536 = t271 + t454;
     let t537 = t272 + t455;
     let t538 = t273 + t456;
-    let t539 = (2.0 * t268 - 2.0 * t269 + 2.0 * t274 - 2.0 * t240 * t271) + t457;
-    let t540 = (t230 * t249 - t228 * t251 + t229 * t253 - t230 * t252 - t241 * t271
-        - t240 * t272) + t458;
-    let t541 = (t228 * t250 - t229 * t249 + t229 * t254 - t230 * t253 - t242 * t271
-        - t240 * t273) + t459;
-    let t542 = (2.0 * t269 - 2.0 * t270 + 2.0 * t274 - 2.0 * t241 * t272) + t460;
-    let t543 = (t228 * t252 - t229 * t250 + t230 * t251 - t228 * t254 - t242 * t272
-        - t241 * t273) + t461;
-    let t544 = (2.0 * t270 - 2.0 * t268 + 2.0 * t274 - 2.0 * t242 * t273) + t462;
-    let t545 = (t228 * t259 + t229 * t260 + t230 * t261 + t233 * t256 - t232 * t257)
-        + t463;
-    let t546 = (t228 * t260 + t229 * t262 + t230 * t263 + t231 * t257 - t233 * t255)
-        + t464;
-    let t547 = (t228 * t261 + t229 * t263 + t230 * t264 + t232 * t255 - t231 * t256)
-        + t465;
-    let t548 = (p.m5 * t231 - t230 * t256 + t229 * t257) + t466;
-    let t549 = (p.m5 * t232 - t228 * t257 + t230 * t255) + t467;
-    let t550 = (p.m5 * t233 - t229 * t255 + t228 * t256) + t468;
-    let t551 = t35 * t530 + t39 * t531 + t43 * t532 + t227 * t528 - t226 * t529;
-    let t552 = t35 * t531 + t39 * t533 + t43 * t534 + t225 * t529 - t227 * t527;
-    let t553 = t35 * t532 + t39 * t534 + t43 * t535 + t226 * t527 - t225 * t528;
-    let t554 = t225 * t526 - t43 * t528 + t39 * t529;
-    let t555 = t226 * t526 - t35 * t529 + t43 * t527;
-    let t556 = t227 * t526 - t39 * t527 + t35 * t528;
+    let t539 = fma(-2.0 * t240, t271, fma(2.0, t274, fma(-2.0, t269, 2.0 * t268)))
+        + t457;
+    let t60_f = fma(-t230, t252, fma(t229, t253, fma(-t228, t251, t230 * t249)));
+    let t540 = fma(-t240, t272, fma(-t241, t271, t60_f)) + t458;
+    let t61_f = fma(-t230, t253, fma(t229, t254, fma(-t229, t249, t228 * t250)));
+    let t541 = fma(-t240, t273, fma(-t242, t271, t61_f)) + t459;
+    let t542 = fma(-2.0 * t241, t272, fma(2.0, t274, fma(-2.0, t270, 2.0 * t269)))
+        + t460;
+    let t62_f = fma(-t228, t254, fma(t230, t251, fma(-t229, t250, t228 * t252)));
+    let t543 = fma(-t241, t273, fma(-t242, t272, t62_f)) + t461;
+    let t544 = fma(-2.0 * t242, t273, fma(2.0, t274, fma(-2.0, t268, 2.0 * t270)))
+        + t462;
+    let t63_f = fma(t233, t256, fma(t230, t261, fma(t229, t260, t228 * t259)));
+    let t545 = fma(-t232, t257, t63_f) + t463;
+    let t64_f = fma(t231, t257, fma(t230, t263, fma(t229, t262, t228 * t260)));
+    let t546 = fma(-t233, t255, t64_f) + t464;
+    let t65_f = fma(t232, t255, fma(t230, t264, fma(t229, t263, t228 * t261)));
+    let t547 = fma(-t231, t256, t65_f) + t465;
+    let t548 = fma(t229, t257, fma(-t230, t256, p.m5 * t231)) + t466;
+    let t549 = fma(t230, t255, fma(-t228, t257, p.m5 * t232)) + t467;
+    let t550 = fma(t228, t256, fma(-t229, t255, p.m5 * t233)) + t468;
+    let t66_f = fma(t227, t528, fma(t43, t532, fma(t39, t531, t35 * t530)));
+    let t551 = fma(-t226, t529, t66_f);
+    let t67_f = fma(t225, t529, fma(t43, t534, fma(t39, t533, t35 * t531)));
+    let t552 = fma(-t227, t527, t67_f);
+    let t68_f = fma(t226, t527, fma(t43, t535, fma(t39, t534, t35 * t532)));
+    let t553 = fma(-t225, t528, t68_f);
+    let t554 = fma(t39, t529, fma(-t43, t528, t225 * t526));
+    let t555 = fma(t43, t527, fma(-t35, t529, t226 * t526));
+    let t556 = fma(t35, t528, fma(-t39, t527, t227 * t526));
     let t557 = t35 * t539;
     let t558 = t39 * t540;
     let t559 = t43 * t541;
@@ -3839,30 +4691,39 @@ pub fn state_matrices(
     let t593 = t35 * t550;
     let t594 = t35 * t549;
     let t595 = t39 * t548;
-    let t596 = t234 * t530 + t235 * t531 + t236 * t532 + t239 * t528 - t238 * t529
-        + 0.5 * t557 + 0.5 * t558 + 0.5 * t559 + 0.5 * t566 - 0.5 * t567 + 0.5 * t578
-        - 0.5 * t579 + 0.5 * t584 - 0.5 * t585;
-    let t597 = t234 * t531 + t235 * t533 + t236 * t534 + t237 * t529 - t239 * t527
-        + 0.5 * t560 + 0.5 * t561 + 0.5 * t562 + 0.5 * t568 - 0.5 * t569 + 0.5 * t580
-        - 0.5 * t581 + 0.5 * t586 - 0.5 * t587;
-    let t598 = t234 * t532 + t235 * t534 + t236 * t535 + t238 * t527 - t237 * t528
-        + 0.5 * t563 + 0.5 * t564 + 0.5 * t565 + 0.5 * t570 - 0.5 * t571 + 0.5 * t582
-        - 0.5 * t583 + 0.5 * t588 - 0.5 * t589;
-    let t599 = t237 * t526 - t236 * t528 + t235 * t529 - 0.5 * t572 + 0.5 * t573
-        + 0.5 * t590 - 0.5 * t591;
-    let t600 = t238 * t526 - t234 * t529 + t236 * t527 - 0.5 * t574 + 0.5 * t575
-        + 0.5 * t592 - 0.5 * t593;
-    let t601 = t239 * t526 - t235 * t527 + t234 * t528 - 0.5 * t576 + 0.5 * t577
-        + 0.5 * t594 - 0.5 * t595;
-    let t602 = 0.5 * t557 + 0.5 * t558 + 0.5 * t559 + 0.5 * t566 - 0.5 * t567
-        - 0.5 * t578 + 0.5 * t579 - 0.5 * t584 + 0.5 * t585;
-    let t603 = 0.5 * t560 + 0.5 * t561 + 0.5 * t562 + 0.5 * t568 - 0.5 * t569
-        - 0.5 * t580 + 0.5 * t581 - 0.5 * t586 + 0.5 * t587;
-    let t604 = 0.5 * t563 + 0.5 * t564 + 0.5 * t565 + 0.5 * t570 - 0.5 * t571
-        - 0.5 * t582 + 0.5 * t583 - 0.5 * t588 + 0.5 * t589;
-    let t605 = 0.5 * t573 - 0.5 * t572 - 0.5 * t590 + 0.5 * t591;
-    let t606 = 0.5 * t575 - 0.5 * t574 - 0.5 * t592 + 0.5 * t593;
-    let t607 = 0.5 * t577 - 0.5 * t576 - 0.5 * t594 + 0.5 * t595;
+    let t69_f = fma(t239, t528, fma(t236, t532, fma(t235, t531, t234 * t530)));
+    let t70_f = fma(0.5, t558, fma(0.5, t557, fma(-t238, t529, t69_f)));
+    let t71_f = fma(-0.5, t567, fma(0.5, t566, fma(0.5, t559, t70_f)));
+    let t72_f = fma(0.5, t584, fma(-0.5, t579, fma(0.5, t578, t71_f)));
+    let t596 = fma(-0.5, t585, t72_f);
+    let t73_f = fma(t237, t529, fma(t236, t534, fma(t235, t533, t234 * t531)));
+    let t74_f = fma(0.5, t561, fma(0.5, t560, fma(-t239, t527, t73_f)));
+    let t75_f = fma(-0.5, t569, fma(0.5, t568, fma(0.5, t562, t74_f)));
+    let t76_f = fma(0.5, t586, fma(-0.5, t581, fma(0.5, t580, t75_f)));
+    let t597 = fma(-0.5, t587, t76_f);
+    let t77_f = fma(t238, t527, fma(t236, t535, fma(t235, t534, t234 * t532)));
+    let t78_f = fma(0.5, t564, fma(0.5, t563, fma(-t237, t528, t77_f)));
+    let t79_f = fma(-0.5, t571, fma(0.5, t570, fma(0.5, t565, t78_f)));
+    let t80_f = fma(0.5, t588, fma(-0.5, t583, fma(0.5, t582, t79_f)));
+    let t598 = fma(-0.5, t589, t80_f);
+    let t81_f = fma(-0.5, t572, fma(t235, t529, fma(-t236, t528, t237 * t526)));
+    let t599 = fma(-0.5, t591, fma(0.5, t590, fma(0.5, t573, t81_f)));
+    let t82_f = fma(-0.5, t574, fma(t236, t527, fma(-t234, t529, t238 * t526)));
+    let t600 = fma(-0.5, t593, fma(0.5, t592, fma(0.5, t575, t82_f)));
+    let t83_f = fma(-0.5, t576, fma(t234, t528, fma(-t235, t527, t239 * t526)));
+    let t601 = fma(-0.5, t595, fma(0.5, t594, fma(0.5, t577, t83_f)));
+    let t84_f = fma(0.5, t566, fma(0.5, t559, fma(0.5, t558, 0.5 * t557)));
+    let t85_f = fma(0.5, t579, fma(-0.5, t578, fma(-0.5, t567, t84_f)));
+    let t602 = fma(0.5, t585, fma(-0.5, t584, t85_f));
+    let t86_f = fma(0.5, t568, fma(0.5, t562, fma(0.5, t561, 0.5 * t560)));
+    let t87_f = fma(0.5, t581, fma(-0.5, t580, fma(-0.5, t569, t86_f)));
+    let t603 = fma(0.5, t587, fma(-0.5, t586, t87_f));
+    let t88_f = fma(0.5, t570, fma(0.5, t565, fma(0.5, t564, 0.5 * t563)));
+    let t89_f = fma(0.5, t583, fma(-0.5, t582, fma(-0.5, t571, t88_f)));
+    let t604 = fma(0.5, t589, fma(-0.5, t588, t89_f));
+    let t605 = fma(0.5, t591, fma(-0.5, t590, fma(-0.5, t572, 0.5 * t573)));
+    let t606 = fma(0.5, t593, fma(-0.5, t592, fma(-0.5, t574, 0.5 * t575)));
+    let t607 = fma(0.5, t595, fma(-0.5, t594, fma(-0.5, t576, 0.5 * t577)));
     let t608 = p.m4 + t526;
     let t609 = t205 + t527;
     let t610 = t206 + t528;
@@ -3876,30 +4737,36 @@ pub fn state_matrices(
     let t618 = t221 + t536;
     let t619 = t222 + t537;
     let t620 = t223 + t538;
-    let t621 = (2.0 * t218 - 2.0 * t219 + 2.0 * t224 - 2.0 * t190 * t221) + t539;
-    let t622 = (t180 * t199 - t178 * t201 + t179 * t203 - t180 * t202 - t191 * t221
-        - t190 * t222) + t540;
-    let t623 = (t178 * t200 - t179 * t199 + t179 * t204 - t180 * t203 - t192 * t221
-        - t190 * t223) + t541;
-    let t624 = (2.0 * t219 - 2.0 * t220 + 2.0 * t224 - 2.0 * t191 * t222) + t542;
-    let t625 = (t178 * t202 - t179 * t200 + t180 * t201 - t178 * t204 - t192 * t222
-        - t191 * t223) + t543;
-    let t626 = (2.0 * t220 - 2.0 * t218 + 2.0 * t224 - 2.0 * t192 * t223) + t544;
-    let t627 = (t178 * t209 + t179 * t210 + t180 * t211 + t183 * t206 - t182 * t207)
-        + t545;
-    let t628 = (t178 * t210 + t179 * t212 + t180 * t213 + t181 * t207 - t183 * t205)
-        + t546;
-    let t629 = (t178 * t211 + t179 * t213 + t180 * t214 + t182 * t205 - t181 * t206)
-        + t547;
-    let t630 = (p.m4 * t181 - t180 * t206 + t179 * t207) + t548;
-    let t631 = (p.m4 * t182 - t178 * t207 + t180 * t205) + t549;
-    let t632 = (p.m4 * t183 - t179 * t205 + t178 * t206) + t550;
-    let t633 = t36 * t612 + t40 * t613 + t44 * t614 + t177 * t610 - t176 * t611;
-    let t634 = t36 * t613 + t40 * t615 + t44 * t616 + t175 * t611 - t177 * t609;
-    let t635 = t36 * t614 + t40 * t616 + t44 * t617 + t176 * t609 - t175 * t610;
-    let t636 = t175 * t608 - t44 * t610 + t40 * t611;
-    let t637 = t176 * t608 - t36 * t611 + t44 * t609;
-    let t638 = t177 * t608 - t40 * t609 + t36 * t610;
+    let t621 = fma(-2.0 * t190, t221, fma(2.0, t224, fma(-2.0, t219, 2.0 * t218)))
+        + t539;
+    let t90_f = fma(-t180, t202, fma(t179, t203, fma(-t178, t201, t180 * t199)));
+    let t622 = fma(-t190, t222, fma(-t191, t221, t90_f)) + t540;
+    let t91_f = fma(-t180, t203, fma(t179, t204, fma(-t179, t199, t178 * t200)));
+    let t623 = fma(-t190, t223, fma(-t192, t221, t91_f)) + t541;
+    let t624 = fma(-2.0 * t191, t222, fma(2.0, t224, fma(-2.0, t220, 2.0 * t219)))
+        + t542;
+    let t92_f = fma(-t178, t204, fma(t180, t201, fma(-t179, t200, t178 * t202)));
+    let t625 = fma(-t191, t223, fma(-t192, t222, t92_f)) + t543;
+    let t626 = fma(-2.0 * t192, t223, fma(2.0, t224, fma(-2.0, t218, 2.0 * t220)))
+        + t544;
+    let t93_f = fma(t183, t206, fma(t180, t211, fma(t179, t210, t178 * t209)));
+    let t627 = fma(-t182, t207, t93_f) + t545;
+    let t94_f = fma(t181, t207, fma(t180, t213, fma(t179, t212, t178 * t210)));
+    let t628 = fma(-t183, t205, t94_f) + t546;
+    let t95_f = fma(t182, t205, fma(t180, t214, fma(t179, t213, t178 * t211)));
+    let t629 = fma(-t181, t206, t95_f) + t547;
+    let t630 = fma(t179, t207, fma(-t180, t206, p.m4 * t181)) + t548;
+    let t631 = fma(t180, t205, fma(-t178, t207, p.m4 * t182)) + t549;
+    let t632 = fma(t178, t206, fma(-t179, t205, p.m4 * t183)) + t550;
+    let t96_f = fma(t177, t610, fma(t44, t614, fma(t40, t613, t36 * t612)));
+    let t633 = fma(-t176, t611, t96_f);
+    let t97_f = fma(t175, t611, fma(t44, t616, fma(t40, t615, t36 * t613)));
+    let t634 = fma(-t177, t609, t97_f);
+    let t98_f = fma(t176, t609, fma(t44, t617, fma(t40, t616, t36 * t614)));
+    let t635 = fma(-t175, t610, t98_f);
+    let t636 = fma(t40, t611, fma(-t44, t610, t175 * t608));
+    let t637 = fma(t44, t609, fma(-t36, t611, t176 * t608));
+    let t638 = fma(t36, t610, fma(-t40, t609, t177 * t608));
     let t639 = t36 * t621;
     let t640 = t40 * t622;
     let t641 = t44 * t623;
@@ -3939,28 +4806,37 @@ pub fn state_matrices(
     let t675 = t36 * t632;
     let t676 = t36 * t631;
     let t677 = t40 * t630;
-    let t678 = t184 * t612 + t185 * t613 + t186 * t614 + t189 * t610 - t188 * t611
-        + 0.5 * t639 + 0.5 * t640 + 0.5 * t641 + 0.5 * t648 - 0.5 * t649 + 0.5 * t660
-        - 0.5 * t661 + 0.5 * t666 - 0.5 * t667;
-    let t679 = t184 * t613 + t185 * t615 + t186 * t616 + t187 * t611 - t189 * t609
-        + 0.5 * t642 + 0.5 * t643 + 0.5 * t644 + 0.5 * t650 - 0.5 * t651 + 0.5 * t662
-        - 0.5 * t663 + 0.5 * t668 - 0.5 * t669;
-    let t680 = t184 * t614 + t185 * t616 + t186 * t617 + t188 * t609 - t187 * t610
-        + 0.5 * t645 + 0.5 * t646 + 0.5 * t647 + 0.5 * t652 - 0.5 * t653 + 0.5 * t664
-        - 0.5 * t665 + 0.5 * t670 - 0.5 * t671;
-    let t681 = t187 * t608 - t186 * t610 + t185 * t611 - 0.5 * t654 + 0.5 * t655
-        + 0.5 * t672 - 0.5 * t673;
-    let t682 = t188 * t608 - t184 * t611 + t186 * t609 - 0.5 * t656 + 0.5 * t657
-        + 0.5 * t674 - 0.5 * t675;
-    let t683 = 0.5 * t639 + 0.5 * t640 + 0.5 * t641 + 0.5 * t648 - 0.5 * t649
-        - 0.5 * t660 + 0.5 * t661 - 0.5 * t666 + 0.5 * t667;
-    let t684 = 0.5 * t642 + 0.5 * t643 + 0.5 * t644 + 0.5 * t650 - 0.5 * t651
-        - 0.5 * t662 + 0.5 * t663 - 0.5 * t668 + 0.5 * t669;
-    let t685 = 0.5 * t645 + 0.5 * t646 + 0.5 * t647 + 0.5 * t652 - 0.5 * t653
-        - 0.5 * t664 + 0.5 * t665 - 0.5 * t670 + 0.5 * t671;
-    let t686 = 0.5 * t655 - 0.5 * t654 - 0.5 * t672 + 0.5 * t673;
-    let t687 = 0.5 * t657 - 0.5 * t656 - 0.5 * t674 + 0.5 * t675;
-    let t688 = 0.5 * t659 - 0.5 * t658 - 0.5 * t676 + 0.5 * t677;
+    let t99_f = fma(t189, t610, fma(t186, t614, fma(t185, t613, t184 * t612)));
+    let t100_f = fma(0.5, t640, fma(0.5, t639, fma(-t188, t611, t99_f)));
+    let t101_f = fma(-0.5, t649, fma(0.5, t648, fma(0.5, t641, t100_f)));
+    let t102_f = fma(0.5, t666, fma(-0.5, t661, fma(0.5, t660, t101_f)));
+    let t678 = fma(-0.5, t667, t102_f);
+    let t103_f = fma(t187, t611, fma(t186, t616, fma(t185, t615, t184 * t613)));
+    let t104_f = fma(0.5, t643, fma(0.5, t642, fma(-t189, t609, t103_f)));
+    let t105_f = fma(-0.5, t651, fma(0.5, t650, fma(0.5, t644, t104_f)));
+    let t106_f = fma(0.5, t668, fma(-0.5, t663, fma(0.5, t662, t105_f)));
+    let t679 = fma(-0.5, t669, t106_f);
+    let t107_f = fma(t188, t609, fma(t186, t617, fma(t185, t616, t184 * t614)));
+    let t108_f = fma(0.5, t646, fma(0.5, t645, fma(-t187, t610, t107_f)));
+    let t109_f = fma(-0.5, t653, fma(0.5, t652, fma(0.5, t647, t108_f)));
+    let t110_f = fma(0.5, t670, fma(-0.5, t665, fma(0.5, t664, t109_f)));
+    let t680 = fma(-0.5, t671, t110_f);
+    let t111_f = fma(-0.5, t654, fma(t185, t611, fma(-t186, t610, t187 * t608)));
+    let t681 = fma(-0.5, t673, fma(0.5, t672, fma(0.5, t655, t111_f)));
+    let t112_f = fma(-0.5, t656, fma(t186, t609, fma(-t184, t611, t188 * t608)));
+    let t682 = fma(-0.5, t675, fma(0.5, t674, fma(0.5, t657, t112_f)));
+    let t113_f = fma(0.5, t648, fma(0.5, t641, fma(0.5, t640, 0.5 * t639)));
+    let t114_f = fma(0.5, t661, fma(-0.5, t660, fma(-0.5, t649, t113_f)));
+    let t683 = fma(0.5, t667, fma(-0.5, t666, t114_f));
+    let t115_f = fma(0.5, t650, fma(0.5, t644, fma(0.5, t643, 0.5 * t642)));
+    let t116_f = fma(0.5, t663, fma(-0.5, t662, fma(-0.5, t651, t115_f)));
+    let t684 = fma(0.5, t669, fma(-0.5, t668, t116_f));
+    let t117_f = fma(0.5, t652, fma(0.5, t647, fma(0.5, t646, 0.5 * t645)));
+    let t118_f = fma(0.5, t665, fma(-0.5, t664, fma(-0.5, t653, t117_f)));
+    let t685 = fma(0.5, t671, fma(-0.5, t670, t118_f));
+    let t686 = fma(0.5, t673, fma(-0.5, t672, fma(-0.5, t654, 0.5 * t655)));
+    let t687 = fma(0.5, t675, fma(-0.5, t674, fma(-0.5, t656, 0.5 * t657)));
+    let t688 = fma(0.5, t677, fma(-0.5, t676, fma(-0.5, t658, 0.5 * t659)));
     let t689 = p.m3 + t608;
     let t690 = t155 + t609;
     let t691 = t156 + t610;
@@ -3974,30 +4850,36 @@ pub fn state_matrices(
     let t699 = t171 + t618;
     let t700 = t172 + t619;
     let t701 = t173 + t620;
-    let t702 = (2.0 * t168 - 2.0 * t169 + 2.0 * t174 - 2.0 * t140 * t171) + t621;
-    let t703 = (t130 * t149 - t128 * t151 + t129 * t153 - t130 * t152 - t141 * t171
-        - t140 * t172) + t622;
-    let t704 = (t128 * t150 - t129 * t149 + t129 * t154 - t130 * t153 - t142 * t171
-        - t140 * t173) + t623;
-    let t705 = (2.0 * t169 - 2.0 * t170 + 2.0 * t174 - 2.0 * t141 * t172) + t624;
-    let t706 = (t128 * t152 - t129 * t150 + t130 * t151 - t128 * t154 - t142 * t172
-        - t141 * t173) + t625;
-    let t707 = (2.0 * t170 - 2.0 * t168 + 2.0 * t174 - 2.0 * t142 * t173) + t626;
-    let t708 = (t128 * t159 + t129 * t160 + t130 * t161 + t133 * t156 - t132 * t157)
-        + t627;
-    let t709 = (t128 * t160 + t129 * t162 + t130 * t163 + t131 * t157 - t133 * t155)
-        + t628;
-    let t710 = (t128 * t161 + t129 * t163 + t130 * t164 + t132 * t155 - t131 * t156)
-        + t629;
-    let t711 = (p.m3 * t131 - t130 * t156 + t129 * t157) + t630;
-    let t712 = (p.m3 * t132 - t128 * t157 + t130 * t155) + t631;
-    let t713 = (p.m3 * t133 - t129 * t155 + t128 * t156) + t632;
-    let t714 = t24 * t693 + t28 * t694 + t32 * t695 + t127 * t691 - t126 * t692;
-    let t715 = t24 * t694 + t28 * t696 + t32 * t697 + t125 * t692 - t127 * t690;
-    let t716 = t24 * t695 + t28 * t697 + t32 * t698 + t126 * t690 - t125 * t691;
-    let t717 = t125 * t689 - t32 * t691 + t28 * t692;
-    let t718 = t126 * t689 - t24 * t692 + t32 * t690;
-    let t719 = t127 * t689 - t28 * t690 + t24 * t691;
+    let t702 = fma(-2.0 * t140, t171, fma(2.0, t174, fma(-2.0, t169, 2.0 * t168)))
+        + t621;
+    let t119_f = fma(-t130, t152, fma(t129, t153, fma(-t128, t151, t130 * t149)));
+    let t703 = fma(-t140, t172, fma(-t141, t171, t119_f)) + t622;
+    let t120_f = fma(-t130, t153, fma(t129, t154, fma(-t129, t149, t128 * t150)));
+    let t704 = fma(-t140, t173, fma(-t142, t171, t120_f)) + t623;
+    let t705 = fma(-2.0 * t141, t172, fma(2.0, t174, fma(-2.0, t170, 2.0 * t169)))
+        + t624;
+    let t121_f = fma(-t128, t154, fma(t130, t151, fma(-t129, t150, t128 * t152)));
+    let t706 = fma(-t141, t173, fma(-t142, t172, t121_f)) + t625;
+    let t707 = fma(-2.0 * t142, t173, fma(2.0, t174, fma(-2.0, t168, 2.0 * t170)))
+        + t626;
+    let t122_f = fma(t133, t156, fma(t130, t161, fma(t129, t160, t128 * t159)));
+    let t708 = fma(-t132, t157, t122_f) + t627;
+    let t123_f = fma(t131, t157, fma(t130, t163, fma(t129, t162, t128 * t160)));
+    let t709 = fma(-t133, t155, t123_f) + t628;
+    let t124_f = fma(t132, t155, fma(t130, t164, fma(t129, t163, t128 * t161)));
+    let t710 = fma(-t131, t156, t124_f) + t629;
+    let t711 = fma(t129, t157, fma(-t130, t156, p.m3 * t131)) + t630;
+    let t712 = fma(t130, t155, fma(-t128, t157, p.m3 * t132)) + t631;
+    let t713 = fma(t128, t156, fma(-t129, t155, p.m3 * t133)) + t632;
+    let t125_f = fma(t127, t691, fma(t32, t695, fma(t28, t694, t24 * t693)));
+    let t714 = fma(-t126, t692, t125_f);
+    let t126_f = fma(t125, t692, fma(t32, t697, fma(t28, t696, t24 * t694)));
+    let t715 = fma(-t127, t690, t126_f);
+    let t127_f = fma(t126, t690, fma(t32, t698, fma(t28, t697, t24 * t695)));
+    let t716 = fma(-t125, t691, t127_f);
+    let t717 = fma(t28, t692, fma(-t32, t691, t125 * t689));
+    let t718 = fma(t32, t690, fma(-t24, t692, t126 * t689));
+    let t719 = fma(t24, t691, fma(-t28, t690, t127 * t689));
     let t720 = t24 * t702;
     let t721 = t28 * t703;
     let t722 = t32 * t704;
@@ -4033,17 +4915,22 @@ pub fn state_matrices(
     let t752 = t32 * t712;
     let t753 = t32 * t711;
     let t754 = t24 * t713;
-    let t755 = t134 * t695 + t135 * t697 + t136 * t698 + t138 * t690 - t137 * t691
-        + 0.5 * t726 + 0.5 * t727 + 0.5 * t728 + 0.5 * t733 - 0.5 * t734 + 0.5 * t743
-        - 0.5 * t744 + 0.5 * t749 - 0.5 * t750;
-    let t756 = 0.5 * t720 + 0.5 * t721 + 0.5 * t722 + 0.5 * t729 - 0.5 * t730
-        - 0.5 * t739 + 0.5 * t740 - 0.5 * t745 + 0.5 * t746;
-    let t757 = 0.5 * t723 + 0.5 * t724 + 0.5 * t725 + 0.5 * t731 - 0.5 * t732
-        - 0.5 * t741 + 0.5 * t742 - 0.5 * t747 + 0.5 * t748;
-    let t758 = 0.5 * t726 + 0.5 * t727 + 0.5 * t728 + 0.5 * t733 - 0.5 * t734
-        - 0.5 * t743 + 0.5 * t744 - 0.5 * t749 + 0.5 * t750;
-    let t759 = 0.5 * t736 - 0.5 * t735 - 0.5 * t751 + 0.5 * t752;
-    let t760 = 0.5 * t738 - 0.5 * t737 - 0.5 * t753 + 0.5 * t754;
+    let t128_f = fma(t138, t690, fma(t136, t698, fma(t135, t697, t134 * t695)));
+    let t129_f = fma(0.5, t727, fma(0.5, t726, fma(-t137, t691, t128_f)));
+    let t130_f = fma(-0.5, t734, fma(0.5, t733, fma(0.5, t728, t129_f)));
+    let t131_f = fma(0.5, t749, fma(-0.5, t744, fma(0.5, t743, t130_f)));
+    let t755 = fma(-0.5, t750, t131_f);
+    let t132_f = fma(0.5, t729, fma(0.5, t722, fma(0.5, t721, 0.5 * t720)));
+    let t133_f = fma(0.5, t740, fma(-0.5, t739, fma(-0.5, t730, t132_f)));
+    let t756 = fma(0.5, t746, fma(-0.5, t745, t133_f));
+    let t134_f = fma(0.5, t731, fma(0.5, t725, fma(0.5, t724, 0.5 * t723)));
+    let t135_f = fma(0.5, t742, fma(-0.5, t741, fma(-0.5, t732, t134_f)));
+    let t757 = fma(0.5, t748, fma(-0.5, t747, t135_f));
+    let t136_f = fma(0.5, t733, fma(0.5, t728, fma(0.5, t727, 0.5 * t726)));
+    let t137_f = fma(0.5, t744, fma(-0.5, t743, fma(-0.5, t734, t136_f)));
+    let t758 = fma(0.5, t750, fma(-0.5, t749, t137_f));
+    let t759 = fma(0.5, t752, fma(-0.5, t751, fma(-0.5, t735, 0.5 * t736)));
+    let t760 = fma(0.5, t754, fma(-0.5, t753, fma(-0.5, t737, 0.5 * t738)));
     let t761 = p.m2 + t689;
     let t762 = t105 + t690;
     let t763 = t106 + t691;
@@ -4053,35 +4940,42 @@ pub fn state_matrices(
     let t767 = t113 + t697;
     let t768 = t114 + t698;
     let t769 = t123 + t701;
-    let t770 = (dq1 * t99 - t81 * t101 + t82 * t103 - dq1 * t102 - t92 * t121
-        - t91 * t122) + t703;
-    let t771 = (t81 * t111 + t82 * t113 + dq1 * t114 + t84 * t105 - t83 * t106) + t710;
-    let t772 = (t81 * t106 - t82 * t105) + t713;
-    let t773 = t14 * (t109 + t693) + t13 * t765 - t80 * t764;
-    let t774 = t14 * t765 + t13 * (t112 + t696) + t79 * t764;
-    let t775 = t14 * t766 + t13 * t767 + t80 * t762 - t79 * t763;
-    let t776 = t79 * t761 + t13 * t764;
-    let t777 = t80 * t761 - t14 * t764;
-    let t778 = t14
-        * ((t81 * t100 - t82 * t99 + t82 * t104 - dq1 * t103 - t93 * t121 - t91 * t123)
-            + t704);
-    let t779 = t13
-        * ((t81 * t102 - t82 * t100 + dq1 * t101 - t81 * t104 - t93 * t122 - t92 * t123)
-            + t706);
+    let t138_f = fma(-dq1, t102, fma(t82, t103, fma(-t81, t101, dq1 * t99)));
+    let t770 = fma(-t91, t122, fma(-t92, t121, t138_f)) + t703;
+    let t139_f = fma(t84, t105, fma(dq1, t114, fma(t82, t113, t81 * t111)));
+    let t771 = fma(-t83, t106, t139_f) + t710;
+    let t772 = fma(-t82, t105, t81 * t106) + t713;
+    let t773 = fma(-t80, t764, fma(t13, t765, t14 * (t109 + t693)));
+    let t774 = fma(t79, t764, fma(t13, t112 + t696, t14 * t765));
+    let t775 = fma(-t79, t763, fma(t80, t762, fma(t13, t767, t14 * t766)));
+    let t776 = fma(t13, t764, t79 * t761);
+    let t777 = fma(-t14, t764, t80 * t761);
+    let t140_f = fma(-dq1, t103, fma(t82, t104, fma(-t82, t99, t81 * t100)));
+    let t778 = t14 * (fma(-t91, t123, fma(-t93, t121, t140_f)) + t704);
+    let t141_f = fma(-t81, t104, fma(dq1, t101, fma(-t82, t100, t81 * t102)));
+    let t779 = t13 * (fma(-t92, t123, fma(-t93, t122, t141_f)) + t706);
     let t780 = t80 * (t121 + t699);
     let t781 = t79 * (t122 + t700);
-    let t782 = t14 * ((t81 * t110 + t82 * t112 + dq1 * t113 + t83 * t107) + t709);
-    let t783 = t13 * ((t81 * t109 + t82 * t110 + dq1 * t111 - t84 * t107) + t708);
-    let t784 = t79 * ((p.m2 * t84 - t81 * t107 + dq1 * t105) + t712);
-    let t785 = t80 * ((p.m2 * t83 - dq1 * t106 + t82 * t107) + t711);
-    let t786 = t85 * t766 + t86 * t767 + t87 * t768 + t89 * t762 - t88 * t763
-        + 0.5 * t778 + 0.5 * t779 + 0.5 * t780 - 0.5 * t781 + 0.5 * t782 - 0.5 * t783
-        + 0.5 * t784 - 0.5 * t785;
-    let t787 = (p.i1zz + p.m1 * (t76 * t76 + t77 * t77 + t78 * t78) - t78 * (p.m1 * t78))
-        + t768;
+    let t782 = t14 * (fma(t83, t107, fma(dq1, t113, fma(t82, t112, t81 * t110))) + t709);
+    let t783 = t13
+        * (fma(-t84, t107, fma(dq1, t111, fma(t82, t110, t81 * t109))) + t708);
+    let t784 = t79 * (fma(dq1, t105, fma(-t81, t107, p.m2 * t84)) + t712);
+    let t785 = t80 * (fma(t82, t107, fma(-dq1, t106, p.m2 * t83)) + t711);
+    let t142_f = fma(t89, t762, fma(t87, t768, fma(t86, t767, t85 * t766)));
+    let t143_f = fma(0.5, t779, fma(0.5, t778, fma(-t88, t763, t142_f)));
+    let t144_f = fma(0.5, t782, fma(-0.5, t781, fma(0.5, t780, t143_f)));
+    let t786 = fma(-0.5, t785, fma(0.5, t784, fma(-0.5, t783, t144_f)));
+    let t787 = fma(
+        -t78,
+        p.m1 * t78,
+        fma(p.m1, fma(t78, t78, fma(t77, t77, t76 * t76)), p.i1zz),
+    ) + t768;
     let t788 = 0.5
-        * (2.0 * p.m1 * (t76 * (-dq1 * t77) + t77 * (dq1 * t76))
-            + ((2.0 * t120 - 2.0 * t118 + 2.0 * t124 - 2.0 * t93 * t123) + t707));
+        * fma(
+            2.0 * p.m1,
+            fma(t77, dq1 * t76, t76 * (-dq1 * t77)),
+            fma(-2.0 * t93, t123, fma(2.0, t124, fma(-2.0, t118, 2.0 * t120))) + t707,
+        );
     let t789 = 1.0 / t787;
     let t790 = t775 * t789;
     let t791 = t716 * t789;
@@ -4089,300 +4983,493 @@ pub fn state_matrices(
     let t793 = t553 * t789;
     let t794 = t471 * t789;
     let t795 = t389 * t789;
-    let t796 = t14 * t773 + t13 * t774 + t79 * t776 + t80 * t777 - t787 * t790 * t790;
+    let t145_f = fma(t80, t777, fma(t79, t776, fma(t13, t774, t14 * t773)));
+    let t796 = fma(-t787 * t790, t790, t145_f);
     let t797 = 1.0 / t796;
-    let t798 = t797
-        * (t14 * t714 + t13 * t715 + t79 * t717 + t80 * t718 - t787 * t790 * t791);
-    let t799 = t797
-        * (t14 * t633 + t13 * t634 + t79 * t636 + t80 * t637 - t787 * t790 * t792);
-    let t800 = t797
-        * (t14 * t551 + t13 * t552 + t79 * t554 + t80 * t555 - t787 * t790 * t793);
-    let t801 = t797
-        * (t14 * t469 + t13 * t470 + t79 * t472 + t80 * t473 - t787 * t790 * t794);
-    let t802 = t797
-        * (t14 * t387 + t13 * t388 + t79 * t390 + t80 * t391 - t787 * t790 * t795);
-    let t803 = t24 * t714 + t28 * t715 + t32 * t716 + t125 * t717 + t126 * t718
-        + t127 * t719 - t787 * t791 * t791 - t796 * t798 * t798;
+    let t146_f = fma(t80, t718, fma(t79, t717, fma(t13, t715, t14 * t714)));
+    let t798 = t797 * fma(-t787 * t790, t791, t146_f);
+    let t147_f = fma(t80, t637, fma(t79, t636, fma(t13, t634, t14 * t633)));
+    let t799 = t797 * fma(-t787 * t790, t792, t147_f);
+    let t148_f = fma(t80, t555, fma(t79, t554, fma(t13, t552, t14 * t551)));
+    let t800 = t797 * fma(-t787 * t790, t793, t148_f);
+    let t149_f = fma(t80, t473, fma(t79, t472, fma(t13, t470, t14 * t469)));
+    let t801 = t797 * fma(-t787 * t790, t794, t149_f);
+    let t150_f = fma(t80, t391, fma(t79, t390, fma(t13, t388, t14 * t387)));
+    let t802 = t797 * fma(-t787 * t790, t795, t150_f);
+    let t151_f = fma(t125, t717, fma(t32, t716, fma(t28, t715, t24 * t714)));
+    let t152_f = fma(-t787 * t791, t791, fma(t127, t719, fma(t126, t718, t151_f)));
+    let t803 = fma(-t796 * t798, t798, t152_f);
     let t804 = 1.0 / t803;
-    let t805 = t804
-        * (t24 * t633 + t28 * t634 + t32 * t635 + t125 * t636 + t126 * t637 + t127 * t638
-            - t787 * t791 * t792 - t796 * t798 * t799);
-    let t806 = t804
-        * (t24 * t551 + t28 * t552 + t32 * t553 + t125 * t554 + t126 * t555 + t127 * t556
-            - t787 * t791 * t793 - t796 * t798 * t800);
-    let t807 = t804
-        * (t24 * t469 + t28 * t470 + t32 * t471 + t125 * t472 + t126 * t473 + t127 * t474
-            - t787 * t791 * t794 - t796 * t798 * t801);
-    let t808 = t804
-        * (t24 * t387 + t28 * t388 + t32 * t389 + t125 * t390 + t126 * t391 + t127 * t392
-            - t787 * t791 * t795 - t796 * t798 * t802);
-    let t809 = t36 * t633 + t40 * t634 + t44 * t635 + t175 * t636 + t176 * t637
-        + t177 * t638 - t787 * t792 * t792 - t796 * t799 * t799 - t803 * t805 * t805;
+    let t153_f = fma(t125, t636, fma(t32, t635, fma(t28, t634, t24 * t633)));
+    let t154_f = fma(-t787 * t791, t792, fma(t127, t638, fma(t126, t637, t153_f)));
+    let t805 = t804 * fma(-t796 * t798, t799, t154_f);
+    let t155_f = fma(t125, t554, fma(t32, t553, fma(t28, t552, t24 * t551)));
+    let t156_f = fma(-t787 * t791, t793, fma(t127, t556, fma(t126, t555, t155_f)));
+    let t806 = t804 * fma(-t796 * t798, t800, t156_f);
+    let t157_f = fma(t125, t472, fma(t32, t471, fma(t28, t470, t24 * t469)));
+    let t158_f = fma(-t787 * t791, t794, fma(t127, t474, fma(t126, t473, t157_f)));
+    let t807 = t804 * fma(-t796 * t798, t801, t158_f);
+    let t159_f = fma(t125, t390, fma(t32, t389, fma(t28, t388, t24 * t387)));
+    let t160_f = fma(-t787 * t791, t795, fma(t127, t392, fma(t126, t391, t159_f)));
+    let t808 = t804 * fma(-t796 * t798, t802, t160_f);
+    let t161_f = fma(t175, t636, fma(t44, t635, fma(t40, t634, t36 * t633)));
+    let t162_f = fma(-t787 * t792, t792, fma(t177, t638, fma(t176, t637, t161_f)));
+    let t809 = fma(-t803 * t805, t805, fma(-t796 * t799, t799, t162_f));
     let t810 = 1.0 / t809;
-    let t811 = t810
-        * (t36 * t551 + t40 * t552 + t44 * t553 + t175 * t554 + t176 * t555 + t177 * t556
-            - t787 * t792 * t793 - t796 * t799 * t800 - t803 * t805 * t806);
-    let t812 = t810
-        * (t36 * t469 + t40 * t470 + t44 * t471 + t175 * t472 + t176 * t473 + t177 * t474
-            - t787 * t792 * t794 - t796 * t799 * t801 - t803 * t805 * t807);
-    let t813 = t810
-        * (t36 * t387 + t40 * t388 + t44 * t389 + t175 * t390 + t176 * t391 + t177 * t392
-            - t787 * t792 * t795 - t796 * t799 * t802 - t803 * t805 * t808);
-    let t814 = t35 * t551 + t39 * t552 + t43 * t553 + t225 * t554 + t226 * t555
-        + t227 * t556 - t787 * t793 * t793 - t796 * t800 * t800 - t803 * t806 * t806
-        - t809 * t811 * t811;
+    let t163_f = fma(t175, t554, fma(t44, t553, fma(t40, t552, t36 * t551)));
+    let t164_f = fma(-t787 * t792, t793, fma(t177, t556, fma(t176, t555, t163_f)));
+    let t811 = t810 * fma(-t803 * t805, t806, fma(-t796 * t799, t800, t164_f));
+    let t165_f = fma(t175, t472, fma(t44, t471, fma(t40, t470, t36 * t469)));
+    let t166_f = fma(-t787 * t792, t794, fma(t177, t474, fma(t176, t473, t165_f)));
+    let t812 = t810 * fma(-t803 * t805, t807, fma(-t796 * t799, t801, t166_f));
+    let t167_f = fma(t175, t390, fma(t44, t389, fma(t40, t388, t36 * t387)));
+    let t168_f = fma(-t787 * t792, t795, fma(t177, t392, fma(t176, t391, t167_f)));
+    let t813 = t810 * fma(-t803 * t805, t808, fma(-t796 * t799, t802, t168_f));
+    let t169_f = fma(t225, t554, fma(t43, t553, fma(t39, t552, t35 * t551)));
+    let t170_f = fma(-t787 * t793, t793, fma(t227, t556, fma(t226, t555, t169_f)));
+    let t814 = fma(
+        -t809 * t811,
+        t811,
+        fma(-t803 * t806, t806, fma(-t796 * t800, t800, t170_f)),
+    );
     let t815 = 1.0 / t814;
+    let t171_f = fma(t225, t472, fma(t43, t471, fma(t39, t470, t35 * t469)));
+    let t172_f = fma(-t787 * t793, t794, fma(t227, t474, fma(t226, t473, t171_f)));
     let t816 = t815
-        * (t35 * t469 + t39 * t470 + t43 * t471 + t225 * t472 + t226 * t473 + t227 * t474
-            - t787 * t793 * t794 - t796 * t800 * t801 - t803 * t806 * t807
-            - t809 * t811 * t812);
+        * fma(
+            -t809 * t811,
+            t812,
+            fma(-t803 * t806, t807, fma(-t796 * t800, t801, t172_f)),
+        );
+    let t173_f = fma(t225, t390, fma(t43, t389, fma(t39, t388, t35 * t387)));
+    let t174_f = fma(-t787 * t793, t795, fma(t227, t392, fma(t226, t391, t173_f)));
     let t817 = t815
-        * (t35 * t387 + t39 * t388 + t43 * t389 + t225 * t390 + t226 * t391 + t227 * t392
-            - t787 * t793 * t795 - t796 * t800 * t802 - t803 * t806 * t808
-            - t809 * t811 * t813);
-    let t818 = t57 * t469 + t60 * t470 + t63 * t471 + t275 * t472 + t276 * t473
-        + t277 * t474 - t787 * t794 * t794 - t796 * t801 * t801 - t803 * t807 * t807
-        - t809 * t812 * t812 - t814 * t816 * t816;
+        * fma(
+            -t809 * t811,
+            t813,
+            fma(-t803 * t806, t808, fma(-t796 * t800, t802, t174_f)),
+        );
+    let t175_f = fma(t275, t472, fma(t63, t471, fma(t60, t470, t57 * t469)));
+    let t176_f = fma(-t787 * t794, t794, fma(t277, t474, fma(t276, t473, t175_f)));
+    let t177_f = fma(
+        -t809 * t812,
+        t812,
+        fma(-t803 * t807, t807, fma(-t796 * t801, t801, t176_f)),
+    );
+    let t818 = fma(-t814 * t816, t816, t177_f);
     let t819 = 1.0 / t818;
+    let t178_f = fma(
+        -t796 * t801,
+        t802,
+        fma(
+            -t787 * t794,
+            t795,
+            fma(
+                t12,
+                fma(-p.m7 * p.c7x, p.c7z, p.i7xz),
+                t11 * fma(-p.m7 * p.c7y, p.c7z, p.i7yz),
+            ),
+        ),
+    );
     let t820 = t819
-        * (t11 * (p.i7yz - p.m7 * p.c7y * p.c7z) + t12 * (p.i7xz - p.m7 * p.c7x * p.c7z)
-            - t787 * t794 * t795 - t796 * t801 * t802 - t803 * t807 * t808
-            - t809 * t812 * t813 - t814 * t816 * t817);
-    let t821 = 1.0
-        / (p.i7zz + p.m7 * (p.c7y * p.c7y + p.c7x * p.c7x) - t787 * t795 * t795
-            - t796 * t802 * t802 - t803 * t808 * t808 - t809 * t813 * t813
-            - t814 * t817 * t817 - t818 * t820 * t820);
+        * fma(
+            -t814 * t816,
+            t817,
+            fma(-t809 * t812, t813, fma(-t803 * t807, t808, t178_f)),
+        );
+    let t179_f = fma(
+        -t796 * t802,
+        t802,
+        fma(-t787 * t795, t795, fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz)),
+    );
+    let t180_f = fma(
+        -t814 * t817,
+        t817,
+        fma(-t809 * t813, t813, fma(-t803 * t808, t808, t179_f)),
+    );
+    let t821 = 1.0 / fma(-t818 * t820, t820, t180_f);
     let t822 = -t790;
-    let t823 = -t791 - t798 * t822;
+    let t823 = fma(-t798, t822, -t791);
     let t824 = -t798;
-    let t825 = -t792 - t799 * t822 - t805 * t823;
-    let t826 = -t799 - t805 * t824;
+    let t825 = fma(-t805, t823, fma(-t799, t822, -t792));
+    let t826 = fma(-t805, t824, -t799);
     let t827 = -t805;
-    let t828 = -t793 - t800 * t822 - t806 * t823 - t811 * t825;
-    let t829 = -t800 - t806 * t824 - t811 * t826;
-    let t830 = -t806 - t811 * t827;
+    let t828 = fma(-t811, t825, fma(-t806, t823, fma(-t800, t822, -t793)));
+    let t829 = fma(-t811, t826, fma(-t806, t824, -t800));
+    let t830 = fma(-t811, t827, -t806);
     let t831 = -t811;
-    let t832 = -t794 - t801 * t822 - t807 * t823 - t812 * t825 - t816 * t828;
-    let t833 = -t801 - t807 * t824 - t812 * t826 - t816 * t829;
-    let t834 = -t807 - t812 * t827 - t816 * t830;
-    let t835 = -t812 - t816 * t831;
+    let t181_f = fma(-t812, t825, fma(-t807, t823, fma(-t801, t822, -t794)));
+    let t832 = fma(-t816, t828, t181_f);
+    let t833 = fma(-t816, t829, fma(-t812, t826, fma(-t807, t824, -t801)));
+    let t834 = fma(-t816, t830, fma(-t812, t827, -t807));
+    let t835 = fma(-t816, t831, -t812);
     let t836 = -t816;
-    let t837 = -t795 - t802 * t822 - t808 * t823 - t813 * t825 - t817 * t828
-        - t820 * t832;
-    let t838 = -t802 - t808 * t824 - t813 * t826 - t817 * t829 - t820 * t833;
-    let t839 = -t808 - t813 * t827 - t817 * t830 - t820 * t834;
-    let t840 = -t813 - t817 * t831 - t820 * t835;
-    let t841 = -t817 - t820 * t836;
+    let t182_f = fma(-t813, t825, fma(-t808, t823, fma(-t802, t822, -t795)));
+    let t837 = fma(-t820, t832, fma(-t817, t828, t182_f));
+    let t183_f = fma(-t817, t829, fma(-t813, t826, fma(-t808, t824, -t802)));
+    let t838 = fma(-t820, t833, t183_f);
+    let t839 = fma(-t820, t834, fma(-t817, t830, fma(-t813, t827, -t808)));
+    let t840 = fma(-t820, t835, fma(-t817, t831, -t813));
+    let t841 = fma(-t820, t836, -t817);
     let t842 = -t820;
-    let t843 = t797 * t822 + t804 * t823 * t824 + t810 * t825 * t826 + t815 * t828 * t829
-        + t819 * t832 * t833 + t821 * t837 * t838;
-    let t844 = t804 * t823 + t810 * t825 * t827 + t815 * t828 * t830 + t819 * t832 * t834
-        + t821 * t837 * t839;
-    let t845 = t810 * t825 + t815 * t828 * t831 + t819 * t832 * t835
-        + t821 * t837 * t840;
-    let t846 = t815 * t828 + t819 * t832 * t836 + t821 * t837 * t841;
-    let t847 = t819 * t832 + t821 * t837 * t842;
+    let t184_f = fma(
+        t815 * t828,
+        t829,
+        fma(t810 * t825, t826, fma(t804 * t823, t824, t797 * t822)),
+    );
+    let t843 = fma(t821 * t837, t838, fma(t819 * t832, t833, t184_f));
+    let t185_f = fma(
+        t819 * t832,
+        t834,
+        fma(t815 * t828, t830, fma(t810 * t825, t827, t804 * t823)),
+    );
+    let t844 = fma(t821 * t837, t839, t185_f);
+    let t845 = fma(
+        t821 * t837,
+        t840,
+        fma(t819 * t832, t835, fma(t815 * t828, t831, t810 * t825)),
+    );
+    let t846 = fma(t821 * t837, t841, fma(t819 * t832, t836, t815 * t828));
+    let t847 = fma(t821 * t837, t842, t819 * t832);
     let t848 = t821 * t837;
-    let t849 = t804 * t824 + t810 * t826 * t827 + t815 * t829 * t830 + t819 * t833 * t834
-        + t821 * t838 * t839;
-    let t850 = t810 * t826 + t815 * t829 * t831 + t819 * t833 * t835
-        + t821 * t838 * t840;
-    let t851 = t815 * t829 + t819 * t833 * t836 + t821 * t838 * t841;
-    let t852 = t819 * t833 + t821 * t838 * t842;
+    let t186_f = fma(
+        t819 * t833,
+        t834,
+        fma(t815 * t829, t830, fma(t810 * t826, t827, t804 * t824)),
+    );
+    let t849 = fma(t821 * t838, t839, t186_f);
+    let t850 = fma(
+        t821 * t838,
+        t840,
+        fma(t819 * t833, t835, fma(t815 * t829, t831, t810 * t826)),
+    );
+    let t851 = fma(t821 * t838, t841, fma(t819 * t833, t836, t815 * t829));
+    let t852 = fma(t821 * t838, t842, t819 * t833);
     let t853 = t821 * t838;
-    let t854 = t810 * t827 + t815 * t830 * t831 + t819 * t834 * t835
-        + t821 * t839 * t840;
-    let t855 = t815 * t830 + t819 * t834 * t836 + t821 * t839 * t841;
-    let t856 = t819 * t834 + t821 * t839 * t842;
+    let t854 = fma(
+        t821 * t839,
+        t840,
+        fma(t819 * t834, t835, fma(t815 * t830, t831, t810 * t827)),
+    );
+    let t855 = fma(t821 * t839, t841, fma(t819 * t834, t836, t815 * t830));
+    let t856 = fma(t821 * t839, t842, t819 * t834);
     let t857 = t821 * t839;
-    let t858 = t815 * t831 + t819 * t835 * t836 + t821 * t840 * t841;
-    let t859 = t819 * t835 + t821 * t840 * t842;
+    let t858 = fma(t821 * t840, t841, fma(t819 * t835, t836, t815 * t831));
+    let t859 = fma(t821 * t840, t842, t819 * t835);
     let t860 = t821 * t840;
-    let t861 = t819 * t836 + t821 * t841 * t842;
+    let t861 = fma(t821 * t841, t842, t819 * t836);
     let t862 = t821 * t841;
     let t863 = t821 * t842;
-    let t864 = (0.5 * t778 + 0.5 * t779 + 0.5 * t780 - 0.5 * t781 - 0.5 * t782
-        + 0.5 * t783 - 0.5 * t784 + 0.5 * t785) - t788 * t790;
-    let t865 = t758 - t788 * t791 - t798 * t864;
-    let t866 = t685 - t788 * t792 - t799 * t864 - t805 * t865;
-    let t867 = t604 - t788 * t793 - t800 * t864 - t806 * t865 - t811 * t866;
-    let t868 = t522 - t788 * t794 - t801 * t864 - t807 * t865 - t812 * t866
-        - t816 * t867;
-    let t869 = t821
-        * (t440 - t788 * t795 - t802 * t864 - t808 * t865 - t813 * t866 - t817 * t867
-            - t820 * t868);
-    let t870 = t819 * t868 - t820 * t869;
-    let t871 = t815 * t867 - t816 * t870 - t817 * t869;
-    let t872 = t810 * t866 - t811 * t871 - t812 * t870 - t813 * t869;
-    let t873 = t804 * t865 - t805 * t872 - t806 * t871 - t807 * t870 - t808 * t869;
-    let t874 = t797 * t864 - t798 * t873 - t799 * t872 - t800 * t871 - t801 * t870
-        - t802 * t869;
-    let t875 = t85 * t773 + t86 * t774 + t87 * t775 + t88 * t776 + t89 * t777
-        + t90 * (t14 * t763 - t13 * t762)
-        + t14
-            * (0.5 * t14
-                * ((2.0 * t118 - 2.0 * t119 + 2.0 * t124 - 2.0 * t91 * t121) + t702)
-                + 0.5 * t13 * t770 - 0.5 * t80 * t769 - 0.5 * t13 * t771
-                - 0.5 * t80 * t772)
-        + t13
-            * (0.5 * t14 * t770
-                + 0.5 * t13
-                    * ((2.0 * t119 - 2.0 * t120 + 2.0 * t124 - 2.0 * t92 * t122) + t705)
-                + 0.5 * t79 * t769 + 0.5 * t14 * t771 + 0.5 * t79 * t772)
-        + t79 * (0.5 * t13 * t769 - 0.5 * t13 * t772)
-        + t80 * (0.5 * t14 * t772 - 0.5 * t14 * t769) - t786 * t790;
-    let t876 = t85 * t714 + t86 * t715 + t87 * t716 + t88 * t717 + t89 * t718
-        + t90 * t719 + t14 * t756 + t13 * t757 + t79 * t759 + t80 * t760 - t786 * t791
-        - t798 * t875;
-    let t877 = t85 * t633 + t86 * t634 + t87 * t635 + t88 * t636 + t89 * t637
-        + t90 * t638 + t14 * t683 + t13 * t684 + t79 * t686 + t80 * t687 - t786 * t792
-        - t799 * t875 - t805 * t876;
-    let t878 = t85 * t551 + t86 * t552 + t87 * t553 + t88 * t554 + t89 * t555
-        + t90 * t556 + t14 * t602 + t13 * t603 + t79 * t605 + t80 * t606 - t786 * t793
-        - t800 * t875 - t806 * t876 - t811 * t877;
-    let t879 = t85 * t469 + t86 * t470 + t87 * t471 + t88 * t472 + t89 * t473
-        + t90 * t474 + t14 * t520 + t13 * t521 + t79 * t523 + t80 * t524 - t786 * t794
-        - t801 * t875 - t807 * t876 - t812 * t877 - t816 * t878;
-    let t880 = t821
-        * (t85 * t387 + t86 * t388 + t87 * t389 + t88 * t390 + t89 * t391 + t90 * t392
-            + t14 * t438 + t13 * t439 + t79 * t441 + t80 * t442 - t786 * t795
-            - t802 * t875 - t808 * t876 - t813 * t877 - t817 * t878 - t820 * t879);
-    let t881 = t819 * t879 - t820 * t880;
-    let t882 = t815 * t878 - t816 * t881 - t817 * t880;
-    let t883 = t810 * t877 - t811 * t882 - t812 * t881 - t813 * t880;
-    let t884 = t804 * t876 - t805 * t883 - t806 * t882 - t807 * t881 - t808 * t880;
-    let t885 = t797 * t875 - t798 * t884 - t799 * t883 - t800 * t882 - t801 * t881
-        - t802 * t880;
-    let t886 = t14
-        * (t134 * t693 + t135 * t694 + t136 * t695 + t139 * t691 - t138 * t692
-            + 0.5 * t720 + 0.5 * t721 + 0.5 * t722 + 0.5 * t729 - 0.5 * t730 + 0.5 * t739
-            - 0.5 * t740 + 0.5 * t745 - 0.5 * t746)
-        + t13
-            * (t134 * t694 + t135 * t696 + t136 * t697 + t137 * t692 - t139 * t690
-                + 0.5 * t723 + 0.5 * t724 + 0.5 * t725 + 0.5 * t731 - 0.5 * t732
-                + 0.5 * t741 - 0.5 * t742 + 0.5 * t747 - 0.5 * t748)
-        + t79
-            * (t137 * t689 - t136 * t691 + t135 * t692 - 0.5 * t735 + 0.5 * t736
-                + 0.5 * t751 - 0.5 * t752)
-        + t80
-            * (t138 * t689 - t134 * t692 + t136 * t690 - 0.5 * t737 + 0.5 * t738
-                + 0.5 * t753 - 0.5 * t754) - t755 * t790;
-    let t887 = t134 * t714 + t135 * t715 + t136 * t716 + t137 * t717 + t138 * t718
-        + t139 * t719 + t24 * t756 + t28 * t757 + t32 * t758 + t125 * t759 + t126 * t760
-        + t127
-            * (0.5 * t24 * t700 - 0.5 * t28 * t699 - 0.5 * t24 * t712 + 0.5 * t28 * t711)
-        - t755 * t791 - t798 * t886;
-    let t888 = t134 * t633 + t135 * t634 + t136 * t635 + t137 * t636 + t138 * t637
-        + t139 * t638 + t24 * t683 + t28 * t684 + t32 * t685 + t125 * t686 + t126 * t687
-        + t127 * t688 - t755 * t792 - t799 * t886 - t805 * t887;
-    let t889 = t134 * t551 + t135 * t552 + t136 * t553 + t137 * t554 + t138 * t555
-        + t139 * t556 + t24 * t602 + t28 * t603 + t32 * t604 + t125 * t605 + t126 * t606
-        + t127 * t607 - t755 * t793 - t800 * t886 - t806 * t887 - t811 * t888;
-    let t890 = t134 * t469 + t135 * t470 + t136 * t471 + t137 * t472 + t138 * t473
-        + t139 * t474 + t24 * t520 + t28 * t521 + t32 * t522 + t125 * t523 + t126 * t524
-        + t127 * t525 - t755 * t794 - t801 * t886 - t807 * t887 - t812 * t888
-        - t816 * t889;
-    let t891 = t821
-        * (t134 * t387 + t135 * t388 + t136 * t389 + t137 * t390 + t138 * t391
-            + t139 * t392 + t24 * t438 + t28 * t439 + t32 * t440 + t125 * t441
-            + t126 * t442 + t127 * t443 - t755 * t795 - t802 * t886 - t808 * t887
-            - t813 * t888 - t817 * t889 - t820 * t890);
-    let t892 = t819 * t890 - t820 * t891;
-    let t893 = t815 * t889 - t816 * t892 - t817 * t891;
-    let t894 = t810 * t888 - t811 * t893 - t812 * t892 - t813 * t891;
-    let t895 = t804 * t887 - t805 * t894 - t806 * t893 - t807 * t892 - t808 * t891;
-    let t896 = t797 * t886 - t798 * t895 - t799 * t894 - t800 * t893 - t801 * t892
-        - t802 * t891;
-    let t897 = t14 * t678 + t13 * t679 + t79 * t681 + t80 * t682 - t680 * t790;
-    let t898 = t24 * t678 + t28 * t679 + t32 * t680 + t125 * t681 + t126 * t682
-        + t127
-            * (t189 * t608 - t185 * t609 + t184 * t610 - 0.5 * t658 + 0.5 * t659
-                + 0.5 * t676 - 0.5 * t677) - t680 * t791 - t798 * t897;
-    let t899 = t184 * t633 + t185 * t634 + t186 * t635 + t187 * t636 + t188 * t637
-        + t189 * t638 + t36 * t683 + t40 * t684 + t44 * t685 + t175 * t686 + t176 * t687
-        + t177 * t688 - t680 * t792 - t799 * t897 - t805 * t898;
-    let t900 = t184 * t551 + t185 * t552 + t186 * t553 + t187 * t554 + t188 * t555
-        + t189 * t556 + t36 * t602 + t40 * t603 + t44 * t604 + t175 * t605 + t176 * t606
-        + t177 * t607 - t680 * t793 - t800 * t897 - t806 * t898 - t811 * t899;
-    let t901 = t184 * t469 + t185 * t470 + t186 * t471 + t187 * t472 + t188 * t473
-        + t189 * t474 + t36 * t520 + t40 * t521 + t44 * t522 + t175 * t523 + t176 * t524
-        + t177 * t525 - t680 * t794 - t801 * t897 - t807 * t898 - t812 * t899
-        - t816 * t900;
-    let t902 = t821
-        * (t184 * t387 + t185 * t388 + t186 * t389 + t187 * t390 + t188 * t391
-            + t189 * t392 + t36 * t438 + t40 * t439 + t44 * t440 + t175 * t441
-            + t176 * t442 + t177 * t443 - t680 * t795 - t802 * t897 - t808 * t898
-            - t813 * t899 - t817 * t900 - t820 * t901);
-    let t903 = t819 * t901 - t820 * t902;
-    let t904 = t815 * t900 - t816 * t903 - t817 * t902;
-    let t905 = t810 * t899 - t811 * t904 - t812 * t903 - t813 * t902;
-    let t906 = t804 * t898 - t805 * t905 - t806 * t904 - t807 * t903 - t808 * t902;
-    let t907 = t797 * t897 - t798 * t906 - t799 * t905 - t800 * t904 - t801 * t903
-        - t802 * t902;
-    let t908 = t14 * t596 + t13 * t597 + t79 * t599 + t80 * t600 - t598 * t790;
-    let t909 = t24 * t596 + t28 * t597 + t32 * t598 + t125 * t599 + t126 * t600
-        + t127 * t601 - t598 * t791 - t798 * t908;
-    let t910 = t36 * t596 + t40 * t597 + t44 * t598 + t175 * t599 + t176 * t600
-        + t177 * t601 - t598 * t792 - t799 * t908 - t805 * t909;
-    let t911 = t234 * t551 + t235 * t552 + t236 * t553 + t237 * t554 + t238 * t555
-        + t239 * t556 + t35 * t602 + t39 * t603 + t43 * t604 + t225 * t605 + t226 * t606
-        + t227 * t607 - t598 * t793 - t800 * t908 - t806 * t909 - t811 * t910;
-    let t912 = t234 * t469 + t235 * t470 + t236 * t471 + t237 * t472 + t238 * t473
-        + t239 * t474 + t35 * t520 + t39 * t521 + t43 * t522 + t225 * t523 + t226 * t524
-        + t227 * t525 - t598 * t794 - t801 * t908 - t807 * t909 - t812 * t910
-        - t816 * t911;
-    let t913 = t821
-        * (t234 * t387 + t235 * t388 + t236 * t389 + t237 * t390 + t238 * t391
-            + t239 * t392 + t35 * t438 + t39 * t439 + t43 * t440 + t225 * t441
-            + t226 * t442 + t227 * t443 - t598 * t795 - t802 * t908 - t808 * t909
-            - t813 * t910 - t817 * t911 - t820 * t912);
-    let t914 = t819 * t912 - t820 * t913;
-    let t915 = t815 * t911 - t816 * t914 - t817 * t913;
-    let t916 = t810 * t910 - t811 * t915 - t812 * t914 - t813 * t913;
-    let t917 = t804 * t909 - t805 * t916 - t806 * t915 - t807 * t914 - t808 * t913;
-    let t918 = t797 * t908 - t798 * t917 - t799 * t916 - t800 * t915 - t801 * t914
-        - t802 * t913;
-    let t919 = t14 * t514 + t13 * t515 + t79 * t517 + t80 * t518 - t516 * t790;
-    let t920 = t24 * t514 + t28 * t515 + t32 * t516 + t125 * t517 + t126 * t518
-        + t127 * t519 - t516 * t791 - t798 * t919;
-    let t921 = t36 * t514 + t40 * t515 + t44 * t516 + t175 * t517 + t176 * t518
-        + t177 * t519 - t516 * t792 - t799 * t919 - t805 * t920;
-    let t922 = t35 * t514 + t39 * t515 + t43 * t516 + t225 * t517 + t226 * t518
-        + t227 * t519 - t516 * t793 - t800 * t919 - t806 * t920 - t811 * t921;
-    let t923 = t284 * t469 + t285 * t470 + t286 * t471 + t287 * t472 + t288 * t473
-        + t289 * t474 + t57 * t520 + t60 * t521 + t63 * t522 + t275 * t523 + t276 * t524
-        + t277 * t525 - t516 * t794 - t801 * t919 - t807 * t920 - t812 * t921
-        - t816 * t922;
-    let t924 = t821
-        * (t284 * t387 + t285 * t388 + t286 * t389 + t287 * t390 + t288 * t391
-            + t289 * t392 + t57 * t438 + t60 * t439 + t63 * t440 + t275 * t441
-            + t276 * t442 + t277 * t443 - t516 * t795 - t802 * t919 - t808 * t920
-            - t813 * t921 - t817 * t922 - t820 * t923);
-    let t925 = t819 * t923 - t820 * t924;
-    let t926 = t815 * t922 - t816 * t925 - t817 * t924;
-    let t927 = t810 * t921 - t811 * t926 - t812 * t925 - t813 * t924;
-    let t928 = t804 * t920 - t805 * t927 - t806 * t926 - t807 * t925 - t808 * t924;
-    let t929 = t797 * t919 - t798 * t928 - t799 * t927 - t800 * t926 - t801 * t925
-        - t802 * t924;
-    let t930 = t14 * t432 + t13 * t433 + t79 * t435 + t80 * t436 - t434 * t790;
-    let t931 = t24 * t432 + t28 * t433 + t32 * t434 + t125 * t435 + t126 * t436
-        + t127 * t437 - t434 * t791 - t798 * t930;
-    let t932 = t36 * t432 + t40 * t433 + t44 * t434 + t175 * t435 + t176 * t436
-        + t177 * t437 - t434 * t792 - t799 * t930 - t805 * t931;
-    let t933 = t35 * t432 + t39 * t433 + t43 * t434 + t225 * t435 + t226 * t436
-        + t227 * t437 - t434 * t793 - t800 * t930 - t806 * t931 - t811 * t932;
-    let t934 = t57 * t432 + t60 * t433 + t63 * t434 + t275 * t435 + t276 * t436
-        + t277 * t437 - t434 * t794 - t801 * t930 - t807 * t931 - t812 * t932
-        - t816 * t933;
-    let t935 = t821
-        * (-t434 * t795 - t802 * t930 - t808 * t931 - t813 * t932 - t817 * t933
-            - t820 * t934);
-    let t936 = t819 * t934 - t820 * t935;
-    let t937 = t815 * t933 - t816 * t936 - t817 * t935;
-    let t938 = t810 * t932 - t811 * t937 - t812 * t936 - t813 * t935;
-    let t939 = t804 * t931 - t805 * t938 - t806 * t937 - t807 * t936 - t808 * t935;
-    let t940 = t797 * t930 - t798 * t939 - t799 * t938 - t800 * t937 - t801 * t936
-        - t802 * t935;
+    let t187_f = fma(-0.5, t781, fma(0.5, t780, fma(0.5, t779, 0.5 * t778)));
+    let t188_f = fma(-0.5, t784, fma(0.5, t783, fma(-0.5, t782, t187_f)));
+    let t864 = fma(-t788, t790, fma(0.5, t785, t188_f));
+    let t865 = fma(-t798, t864, fma(-t788, t791, t758));
+    let t866 = fma(-t805, t865, fma(-t799, t864, fma(-t788, t792, t685)));
+    let t189_f = fma(-t806, t865, fma(-t800, t864, fma(-t788, t793, t604)));
+    let t867 = fma(-t811, t866, t189_f);
+    let t190_f = fma(-t807, t865, fma(-t801, t864, fma(-t788, t794, t522)));
+    let t868 = fma(-t816, t867, fma(-t812, t866, t190_f));
+    let t191_f = fma(-t808, t865, fma(-t802, t864, fma(-t788, t795, t440)));
+    let t869 = t821 * fma(-t820, t868, fma(-t817, t867, fma(-t813, t866, t191_f)));
+    let t870 = fma(-t820, t869, t819 * t868);
+    let t871 = fma(-t817, t869, fma(-t816, t870, t815 * t867));
+    let t872 = fma(-t813, t869, fma(-t812, t870, fma(-t811, t871, t810 * t866)));
+    let t192_f = fma(-t807, t870, fma(-t806, t871, fma(-t805, t872, t804 * t865)));
+    let t873 = fma(-t808, t869, t192_f);
+    let t193_f = fma(-t800, t871, fma(-t799, t872, fma(-t798, t873, t797 * t864)));
+    let t874 = fma(-t802, t869, fma(-t801, t870, t193_f));
+    let t194_f = fma(
+        -0.5 * t13,
+        t771,
+        fma(
+            -0.5 * t80,
+            t769,
+            fma(
+                0.5 * t13,
+                t770,
+                0.5 * t14
+                    * (fma(-2.0 * t91, t121, fma(2.0, t124, fma(-2.0, t119, 2.0 * t118)))
+                        + t702),
+            ),
+        ),
+    );
+    let t195_f = fma(
+        0.5 * t14,
+        t771,
+        fma(
+            0.5 * t79,
+            t769,
+            fma(
+                0.5 * t13,
+                fma(-2.0 * t92, t122, fma(2.0, t124, fma(-2.0, t120, 2.0 * t119)))
+                    + t705,
+                0.5 * t14 * t770,
+            ),
+        ),
+    );
+    let t196_f = fma(t88, t776, fma(t87, t775, fma(t86, t774, t85 * t773)));
+    let t197_f = fma(
+        t14,
+        fma(-0.5 * t80, t772, t194_f),
+        fma(t90, fma(-t13, t762, t14 * t763), fma(t89, t777, t196_f)),
+    );
+    let t198_f = fma(
+        t80,
+        fma(-0.5 * t14, t769, 0.5 * t14 * t772),
+        fma(
+            t79,
+            fma(-0.5 * t13, t772, 0.5 * t13 * t769),
+            fma(t13, fma(0.5 * t79, t772, t195_f), t197_f),
+        ),
+    );
+    let t875 = fma(-t786, t790, t198_f);
+    let t199_f = fma(t88, t717, fma(t87, t716, fma(t86, t715, t85 * t714)));
+    let t200_f = fma(t14, t756, fma(t90, t719, fma(t89, t718, t199_f)));
+    let t201_f = fma(t80, t760, fma(t79, t759, fma(t13, t757, t200_f)));
+    let t876 = fma(-t798, t875, fma(-t786, t791, t201_f));
+    let t202_f = fma(t88, t636, fma(t87, t635, fma(t86, t634, t85 * t633)));
+    let t203_f = fma(t14, t683, fma(t90, t638, fma(t89, t637, t202_f)));
+    let t204_f = fma(t80, t687, fma(t79, t686, fma(t13, t684, t203_f)));
+    let t877 = fma(-t805, t876, fma(-t799, t875, fma(-t786, t792, t204_f)));
+    let t205_f = fma(t88, t554, fma(t87, t553, fma(t86, t552, t85 * t551)));
+    let t206_f = fma(t14, t602, fma(t90, t556, fma(t89, t555, t205_f)));
+    let t207_f = fma(t80, t606, fma(t79, t605, fma(t13, t603, t206_f)));
+    let t208_f = fma(-t806, t876, fma(-t800, t875, fma(-t786, t793, t207_f)));
+    let t878 = fma(-t811, t877, t208_f);
+    let t209_f = fma(t88, t472, fma(t87, t471, fma(t86, t470, t85 * t469)));
+    let t210_f = fma(t14, t520, fma(t90, t474, fma(t89, t473, t209_f)));
+    let t211_f = fma(t80, t524, fma(t79, t523, fma(t13, t521, t210_f)));
+    let t212_f = fma(-t807, t876, fma(-t801, t875, fma(-t786, t794, t211_f)));
+    let t879 = fma(-t816, t878, fma(-t812, t877, t212_f));
+    let t213_f = fma(t88, t390, fma(t87, t389, fma(t86, t388, t85 * t387)));
+    let t214_f = fma(t14, t438, fma(t90, t392, fma(t89, t391, t213_f)));
+    let t215_f = fma(t80, t442, fma(t79, t441, fma(t13, t439, t214_f)));
+    let t216_f = fma(-t808, t876, fma(-t802, t875, fma(-t786, t795, t215_f)));
+    let t880 = t821 * fma(-t820, t879, fma(-t817, t878, fma(-t813, t877, t216_f)));
+    let t881 = fma(-t820, t880, t819 * t879);
+    let t882 = fma(-t817, t880, fma(-t816, t881, t815 * t878));
+    let t883 = fma(-t813, t880, fma(-t812, t881, fma(-t811, t882, t810 * t877)));
+    let t217_f = fma(-t807, t881, fma(-t806, t882, fma(-t805, t883, t804 * t876)));
+    let t884 = fma(-t808, t880, t217_f);
+    let t218_f = fma(-t800, t882, fma(-t799, t883, fma(-t798, t884, t797 * t875)));
+    let t885 = fma(-t802, t880, fma(-t801, t881, t218_f));
+    let t219_f = fma(t139, t691, fma(t136, t695, fma(t135, t694, t134 * t693)));
+    let t220_f = fma(0.5, t721, fma(0.5, t720, fma(-t138, t692, t219_f)));
+    let t221_f = fma(-0.5, t730, fma(0.5, t729, fma(0.5, t722, t220_f)));
+    let t222_f = fma(0.5, t745, fma(-0.5, t740, fma(0.5, t739, t221_f)));
+    let t223_f = fma(t137, t692, fma(t136, t697, fma(t135, t696, t134 * t694)));
+    let t224_f = fma(0.5, t724, fma(0.5, t723, fma(-t139, t690, t223_f)));
+    let t225_f = fma(-0.5, t732, fma(0.5, t731, fma(0.5, t725, t224_f)));
+    let t226_f = fma(0.5, t747, fma(-0.5, t742, fma(0.5, t741, t225_f)));
+    let t227_f = fma(-0.5, t735, fma(t135, t692, fma(-t136, t691, t137 * t689)));
+    let t228_f = fma(-0.5, t737, fma(t136, t690, fma(-t134, t692, t138 * t689)));
+    let t229_f = fma(
+        t80,
+        fma(-0.5, t754, fma(0.5, t753, fma(0.5, t738, t228_f))),
+        fma(
+            t79,
+            fma(-0.5, t752, fma(0.5, t751, fma(0.5, t736, t227_f))),
+            fma(t13, fma(-0.5, t748, t226_f), t14 * fma(-0.5, t746, t222_f)),
+        ),
+    );
+    let t886 = fma(-t755, t790, t229_f);
+    let t230_f = fma(t137, t717, fma(t136, t716, fma(t135, t715, t134 * t714)));
+    let t231_f = fma(t24, t756, fma(t139, t719, fma(t138, t718, t230_f)));
+    let t232_f = fma(t125, t759, fma(t32, t758, fma(t28, t757, t231_f)));
+    let t233_f = fma(
+        -t755,
+        t791,
+        fma(
+            t127,
+            fma(
+                0.5 * t28,
+                t711,
+                fma(-0.5 * t24, t712, fma(-0.5 * t28, t699, 0.5 * t24 * t700)),
+            ),
+            fma(t126, t760, t232_f),
+        ),
+    );
+    let t887 = fma(-t798, t886, t233_f);
+    let t234_f = fma(t137, t636, fma(t136, t635, fma(t135, t634, t134 * t633)));
+    let t235_f = fma(t24, t683, fma(t139, t638, fma(t138, t637, t234_f)));
+    let t236_f = fma(t125, t686, fma(t32, t685, fma(t28, t684, t235_f)));
+    let t237_f = fma(-t755, t792, fma(t127, t688, fma(t126, t687, t236_f)));
+    let t888 = fma(-t805, t887, fma(-t799, t886, t237_f));
+    let t238_f = fma(t137, t554, fma(t136, t553, fma(t135, t552, t134 * t551)));
+    let t239_f = fma(t24, t602, fma(t139, t556, fma(t138, t555, t238_f)));
+    let t240_f = fma(t125, t605, fma(t32, t604, fma(t28, t603, t239_f)));
+    let t241_f = fma(-t755, t793, fma(t127, t607, fma(t126, t606, t240_f)));
+    let t889 = fma(-t811, t888, fma(-t806, t887, fma(-t800, t886, t241_f)));
+    let t242_f = fma(t137, t472, fma(t136, t471, fma(t135, t470, t134 * t469)));
+    let t243_f = fma(t24, t520, fma(t139, t474, fma(t138, t473, t242_f)));
+    let t244_f = fma(t125, t523, fma(t32, t522, fma(t28, t521, t243_f)));
+    let t245_f = fma(-t755, t794, fma(t127, t525, fma(t126, t524, t244_f)));
+    let t246_f = fma(-t812, t888, fma(-t807, t887, fma(-t801, t886, t245_f)));
+    let t890 = fma(-t816, t889, t246_f);
+    let t247_f = fma(t137, t390, fma(t136, t389, fma(t135, t388, t134 * t387)));
+    let t248_f = fma(t24, t438, fma(t139, t392, fma(t138, t391, t247_f)));
+    let t249_f = fma(t125, t441, fma(t32, t440, fma(t28, t439, t248_f)));
+    let t250_f = fma(-t755, t795, fma(t127, t443, fma(t126, t442, t249_f)));
+    let t251_f = fma(-t813, t888, fma(-t808, t887, fma(-t802, t886, t250_f)));
+    let t891 = t821 * fma(-t820, t890, fma(-t817, t889, t251_f));
+    let t892 = fma(-t820, t891, t819 * t890);
+    let t893 = fma(-t817, t891, fma(-t816, t892, t815 * t889));
+    let t894 = fma(-t813, t891, fma(-t812, t892, fma(-t811, t893, t810 * t888)));
+    let t252_f = fma(-t807, t892, fma(-t806, t893, fma(-t805, t894, t804 * t887)));
+    let t895 = fma(-t808, t891, t252_f);
+    let t253_f = fma(-t800, t893, fma(-t799, t894, fma(-t798, t895, t797 * t886)));
+    let t896 = fma(-t802, t891, fma(-t801, t892, t253_f));
+    let t254_f = fma(t80, t682, fma(t79, t681, fma(t13, t679, t14 * t678)));
+    let t897 = fma(-t680, t790, t254_f);
+    let t255_f = fma(-0.5, t658, fma(t184, t610, fma(-t185, t609, t189 * t608)));
+    let t256_f = fma(t125, t681, fma(t32, t680, fma(t28, t679, t24 * t678)));
+    let t257_f = fma(
+        -t680,
+        t791,
+        fma(
+            t127,
+            fma(-0.5, t677, fma(0.5, t676, fma(0.5, t659, t255_f))),
+            fma(t126, t682, t256_f),
+        ),
+    );
+    let t898 = fma(-t798, t897, t257_f);
+    let t258_f = fma(t187, t636, fma(t186, t635, fma(t185, t634, t184 * t633)));
+    let t259_f = fma(t36, t683, fma(t189, t638, fma(t188, t637, t258_f)));
+    let t260_f = fma(t175, t686, fma(t44, t685, fma(t40, t684, t259_f)));
+    let t261_f = fma(-t680, t792, fma(t177, t688, fma(t176, t687, t260_f)));
+    let t899 = fma(-t805, t898, fma(-t799, t897, t261_f));
+    let t262_f = fma(t187, t554, fma(t186, t553, fma(t185, t552, t184 * t551)));
+    let t263_f = fma(t36, t602, fma(t189, t556, fma(t188, t555, t262_f)));
+    let t264_f = fma(t175, t605, fma(t44, t604, fma(t40, t603, t263_f)));
+    let t265_f = fma(-t680, t793, fma(t177, t607, fma(t176, t606, t264_f)));
+    let t900 = fma(-t811, t899, fma(-t806, t898, fma(-t800, t897, t265_f)));
+    let t266_f = fma(t187, t472, fma(t186, t471, fma(t185, t470, t184 * t469)));
+    let t267_f = fma(t36, t520, fma(t189, t474, fma(t188, t473, t266_f)));
+    let t268_f = fma(t175, t523, fma(t44, t522, fma(t40, t521, t267_f)));
+    let t269_f = fma(-t680, t794, fma(t177, t525, fma(t176, t524, t268_f)));
+    let t270_f = fma(-t812, t899, fma(-t807, t898, fma(-t801, t897, t269_f)));
+    let t901 = fma(-t816, t900, t270_f);
+    let t271_f = fma(t187, t390, fma(t186, t389, fma(t185, t388, t184 * t387)));
+    let t272_f = fma(t36, t438, fma(t189, t392, fma(t188, t391, t271_f)));
+    let t273_f = fma(t175, t441, fma(t44, t440, fma(t40, t439, t272_f)));
+    let t274_f = fma(-t680, t795, fma(t177, t443, fma(t176, t442, t273_f)));
+    let t275_f = fma(-t813, t899, fma(-t808, t898, fma(-t802, t897, t274_f)));
+    let t902 = t821 * fma(-t820, t901, fma(-t817, t900, t275_f));
+    let t903 = fma(-t820, t902, t819 * t901);
+    let t904 = fma(-t817, t902, fma(-t816, t903, t815 * t900));
+    let t905 = fma(-t813, t902, fma(-t812, t903, fma(-t811, t904, t810 * t899)));
+    let t276_f = fma(-t807, t903, fma(-t806, t904, fma(-t805, t905, t804 * t898)));
+    let t906 = fma(-t808, t902, t276_f);
+    let t277_f = fma(-t800, t904, fma(-t799, t905, fma(-t798, t906, t797 * t897)));
+    let t907 = fma(-t802, t902, fma(-t801, t903, t277_f));
+    let t278_f = fma(t80, t600, fma(t79, t599, fma(t13, t597, t14 * t596)));
+    let t908 = fma(-t598, t790, t278_f);
+    let t279_f = fma(t125, t599, fma(t32, t598, fma(t28, t597, t24 * t596)));
+    let t280_f = fma(-t598, t791, fma(t127, t601, fma(t126, t600, t279_f)));
+    let t909 = fma(-t798, t908, t280_f);
+    let t281_f = fma(t175, t599, fma(t44, t598, fma(t40, t597, t36 * t596)));
+    let t282_f = fma(-t598, t792, fma(t177, t601, fma(t176, t600, t281_f)));
+    let t910 = fma(-t805, t909, fma(-t799, t908, t282_f));
+    let t283_f = fma(t237, t554, fma(t236, t553, fma(t235, t552, t234 * t551)));
+    let t284_f = fma(t35, t602, fma(t239, t556, fma(t238, t555, t283_f)));
+    let t285_f = fma(t225, t605, fma(t43, t604, fma(t39, t603, t284_f)));
+    let t286_f = fma(-t598, t793, fma(t227, t607, fma(t226, t606, t285_f)));
+    let t911 = fma(-t811, t910, fma(-t806, t909, fma(-t800, t908, t286_f)));
+    let t287_f = fma(t237, t472, fma(t236, t471, fma(t235, t470, t234 * t469)));
+    let t288_f = fma(t35, t520, fma(t239, t474, fma(t238, t473, t287_f)));
+    let t289_f = fma(t225, t523, fma(t43, t522, fma(t39, t521, t288_f)));
+    let t290_f = fma(-t598, t794, fma(t227, t525, fma(t226, t524, t289_f)));
+    let t291_f = fma(-t812, t910, fma(-t807, t909, fma(-t801, t908, t290_f)));
+    let t912 = fma(-t816, t911, t291_f);
+    let t292_f = fma(t237, t390, fma(t236, t389, fma(t235, t388, t234 * t387)));
+    let t293_f = fma(t35, t438, fma(t239, t392, fma(t238, t391, t292_f)));
+    let t294_f = fma(t225, t441, fma(t43, t440, fma(t39, t439, t293_f)));
+    let t295_f = fma(-t598, t795, fma(t227, t443, fma(t226, t442, t294_f)));
+    let t296_f = fma(-t813, t910, fma(-t808, t909, fma(-t802, t908, t295_f)));
+    let t913 = t821 * fma(-t820, t912, fma(-t817, t911, t296_f));
+    let t914 = fma(-t820, t913, t819 * t912);
+    let t915 = fma(-t817, t913, fma(-t816, t914, t815 * t911));
+    let t916 = fma(-t813, t913, fma(-t812, t914, fma(-t811, t915, t810 * t910)));
+    let t297_f = fma(-t807, t914, fma(-t806, t915, fma(-t805, t916, t804 * t909)));
+    let t917 = fma(-t808, t913, t297_f);
+    let t298_f = fma(-t800, t915, fma(-t799, t916, fma(-t798, t917, t797 * t908)));
+    let t918 = fma(-t802, t913, fma(-t801, t914, t298_f));
+    let t299_f = fma(t80, t518, fma(t79, t517, fma(t13, t515, t14 * t514)));
+    let t919 = fma(-t516, t790, t299_f);
+    let t300_f = fma(t125, t517, fma(t32, t516, fma(t28, t515, t24 * t514)));
+    let t301_f = fma(-t516, t791, fma(t127, t519, fma(t126, t518, t300_f)));
+    let t920 = fma(-t798, t919, t301_f);
+    let t302_f = fma(t175, t517, fma(t44, t516, fma(t40, t515, t36 * t514)));
+    let t303_f = fma(-t516, t792, fma(t177, t519, fma(t176, t518, t302_f)));
+    let t921 = fma(-t805, t920, fma(-t799, t919, t303_f));
+    let t304_f = fma(t225, t517, fma(t43, t516, fma(t39, t515, t35 * t514)));
+    let t305_f = fma(-t516, t793, fma(t227, t519, fma(t226, t518, t304_f)));
+    let t922 = fma(-t811, t921, fma(-t806, t920, fma(-t800, t919, t305_f)));
+    let t306_f = fma(t287, t472, fma(t286, t471, fma(t285, t470, t284 * t469)));
+    let t307_f = fma(t57, t520, fma(t289, t474, fma(t288, t473, t306_f)));
+    let t308_f = fma(t275, t523, fma(t63, t522, fma(t60, t521, t307_f)));
+    let t309_f = fma(-t516, t794, fma(t277, t525, fma(t276, t524, t308_f)));
+    let t310_f = fma(-t812, t921, fma(-t807, t920, fma(-t801, t919, t309_f)));
+    let t923 = fma(-t816, t922, t310_f);
+    let t311_f = fma(t287, t390, fma(t286, t389, fma(t285, t388, t284 * t387)));
+    let t312_f = fma(t57, t438, fma(t289, t392, fma(t288, t391, t311_f)));
+    let t313_f = fma(t275, t441, fma(t63, t440, fma(t60, t439, t312_f)));
+    let t314_f = fma(-t516, t795, fma(t277, t443, fma(t276, t442, t313_f)));
+    let t315_f = fma(-t813, t921, fma(-t808, t920, fma(-t802, t919, t314_f)));
+    let t924 = t821 * fma(-t820, t923, fma(-t817, t922, t315_f));
+    let t925 = fma(-t820, t924, t819 * t923);
+    let t926 = fma(-t817, t924, fma(-t816, t925, t815 * t922));
+    let t927 = fma(-t813, t924, fma(-t812, t925, fma(-t811, t926, t810 * t921)));
+    let t316_f = fma(-t807, t925, fma(-t806, t926, fma(-t805, t927, t804 * t920)));
+    let t928 = fma(-t808, t924, t316_f);
+    let t317_f = fma(-t800, t926, fma(-t799, t927, fma(-t798, t928, t797 * t919)));
+    let t929 = fma(-t802, t924, fma(-t801, t925, t317_f));
+    let t318_f = fma(t80, t436, fma(t79, t435, fma(t13, t433, t14 * t432)));
+    let t930 = fma(-t434, t790, t318_f);
+    let t319_f = fma(t125, t435, fma(t32, t434, fma(t28, t433, t24 * t432)));
+    let t320_f = fma(-t434, t791, fma(t127, t437, fma(t126, t436, t319_f)));
+    let t931 = fma(-t798, t930, t320_f);
+    let t321_f = fma(t175, t435, fma(t44, t434, fma(t40, t433, t36 * t432)));
+    let t322_f = fma(-t434, t792, fma(t177, t437, fma(t176, t436, t321_f)));
+    let t932 = fma(-t805, t931, fma(-t799, t930, t322_f));
+    let t323_f = fma(t225, t435, fma(t43, t434, fma(t39, t433, t35 * t432)));
+    let t324_f = fma(-t434, t793, fma(t227, t437, fma(t226, t436, t323_f)));
+    let t933 = fma(-t811, t932, fma(-t806, t931, fma(-t800, t930, t324_f)));
+    let t325_f = fma(t275, t435, fma(t63, t434, fma(t60, t433, t57 * t432)));
+    let t326_f = fma(-t434, t794, fma(t277, t437, fma(t276, t436, t325_f)));
+    let t327_f = fma(-t812, t932, fma(-t807, t931, fma(-t801, t930, t326_f)));
+    let t934 = fma(-t816, t933, t327_f);
+    let t328_f = fma(-t813, t932, fma(-t808, t931, fma(-t802, t930, -t434 * t795)));
+    let t935 = t821 * fma(-t820, t934, fma(-t817, t933, t328_f));
+    let t936 = fma(-t820, t935, t819 * t934);
+    let t937 = fma(-t817, t935, fma(-t816, t936, t815 * t933));
+    let t938 = fma(-t813, t935, fma(-t812, t936, fma(-t811, t937, t810 * t932)));
+    let t329_f = fma(-t807, t936, fma(-t806, t937, fma(-t805, t938, t804 * t931)));
+    let t939 = fma(-t808, t935, t329_f);
+    let t330_f = fma(-t800, t937, fma(-t799, t938, fma(-t798, t939, t797 * t930)));
+    let t940 = fma(-t802, t935, fma(-t801, t936, t330_f));
+    let t331_f = fma(-t792, t872, fma(-t791, t873, fma(-t790, t874, t788 * t789)));
+    let t332_f = fma(-t792, t883, fma(-t791, t884, fma(-t790, t885, t786 * t789)));
+    let t333_f = fma(-t792, t894, fma(-t791, t895, fma(-t790, t896, t755 * t789)));
+    let t334_f = fma(-t792, t905, fma(-t791, t906, fma(-t790, t907, t680 * t789)));
+    let t335_f = fma(-t792, t916, fma(-t791, t917, fma(-t790, t918, t598 * t789)));
+    let t336_f = fma(-t792, t927, fma(-t791, t928, fma(-t790, t929, t516 * t789)));
+    let t337_f = fma(-t792, t938, fma(-t791, t939, fma(-t790, t940, t434 * t789)));
+    let t338_f = fma(
+        t810 * t825,
+        t825,
+        fma(t804 * t823, t823, fma(t797 * t822, t822, t789)),
+    );
+    let t339_f = fma(
+        t815 * t829,
+        t829,
+        fma(t810 * t826, t826, fma(t804 * t824, t824, t797)),
+    );
+    let t340_f = fma(
+        t819 * t834,
+        t834,
+        fma(t815 * t830, t830, fma(t810 * t827, t827, t804)),
+    );
     (
         [
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -4400,20 +5487,13 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -(t788 * t789 - t790 * t874 - t791 * t873 - t792 * t872 - t793 * t871
-                    - t794 * t870 - t795 * t869),
-                -(t786 * t789 - t790 * t885 - t791 * t884 - t792 * t883 - t793 * t882
-                    - t794 * t881 - t795 * t880),
-                -(t755 * t789 - t790 * t896 - t791 * t895 - t792 * t894 - t793 * t893
-                    - t794 * t892 - t795 * t891),
-                -(t680 * t789 - t790 * t907 - t791 * t906 - t792 * t905 - t793 * t904
-                    - t794 * t903 - t795 * t902),
-                -(t598 * t789 - t790 * t918 - t791 * t917 - t792 * t916 - t793 * t915
-                    - t794 * t914 - t795 * t913),
-                -(t516 * t789 - t790 * t929 - t791 * t928 - t792 * t927 - t793 * t926
-                    - t794 * t925 - t795 * t924),
-                -(t434 * t789 - t790 * t940 - t791 * t939 - t792 * t938 - t793 * t937
-                    - t794 * t936 - t795 * t935),
+                -fma(-t795, t869, fma(-t794, t870, fma(-t793, t871, t331_f))),
+                -fma(-t795, t880, fma(-t794, t881, fma(-t793, t882, t332_f))),
+                -fma(-t795, t891, fma(-t794, t892, fma(-t793, t893, t333_f))),
+                -fma(-t795, t902, fma(-t794, t903, fma(-t793, t904, t334_f))),
+                -fma(-t795, t913, fma(-t794, t914, fma(-t793, t915, t335_f))),
+                -fma(-t795, t924, fma(-t794, t925, fma(-t793, t926, t336_f))),
+                -fma(-t795, t935, fma(-t794, t936, fma(-t793, t937, t337_f))),
             ],
             [
                 0.0,
@@ -4521,8 +5601,11 @@ pub fn state_matrices(
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [
-                t789 + t797 * t822 * t822 + t804 * t823 * t823 + t810 * t825 * t825
-                    + t815 * t828 * t828 + t819 * t832 * t832 + t821 * t837 * t837,
+                fma(
+                    t821 * t837,
+                    t837,
+                    fma(t819 * t832, t832, fma(t815 * t828, t828, t338_f)),
+                ),
                 t843,
                 t844,
                 t845,
@@ -4532,29 +5615,23 @@ pub fn state_matrices(
             ],
             [
                 t843,
-                t797 + t804 * t824 * t824 + t810 * t826 * t826 + t815 * t829 * t829
-                    + t819 * t833 * t833 + t821 * t838 * t838,
+                fma(t821 * t838, t838, fma(t819 * t833, t833, t339_f)),
                 t849,
                 t850,
                 t851,
                 t852,
                 t853,
             ],
-            [
-                t844,
-                t849,
-                t804 + t810 * t827 * t827 + t815 * t830 * t830 + t819 * t834 * t834
-                    + t821 * t839 * t839,
-                t854,
-                t855,
-                t856,
-                t857,
-            ],
+            [t844, t849, fma(t821 * t839, t839, t340_f), t854, t855, t856, t857],
             [
                 t845,
                 t850,
                 t854,
-                t810 + t815 * t831 * t831 + t819 * t835 * t835 + t821 * t840 * t840,
+                fma(
+                    t821 * t840,
+                    t840,
+                    fma(t819 * t835, t835, fma(t815 * t831, t831, t810)),
+                ),
                 t858,
                 t859,
                 t860,
@@ -4564,11 +5641,11 @@ pub fn state_matrices(
                 t851,
                 t855,
                 t858,
-                t815 + t819 * t836 * t836 + t821 * t841 * t841,
+                fma(t821 * t841, t841, fma(t819 * t836, t836, t815)),
                 t861,
                 t862,
             ],
-            [t847, t852, t856, t859, t861, t819 + t821 * t842 * t842, t863],
+            [t847, t852, t856, t859, t861, fma(t821 * t842, t842, t819), t863],
             [t848, t853, t857, t860, t862, t863, t821],
         ],
     )
@@ -4613,84 +5690,84 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t21 = -t2 * t17;
     let t22 = -t2;
     let t23 = -t1;
-    let t24 = t3 * t18 + t4 * t16;
-    let t25 = t3 * t16 - t4 * t18;
+    let t24 = fma(t4, t16, t3 * t18);
+    let t25 = fma(-t4, t18, t3 * t16);
     let t26 = -t19;
     let t27 = p.o3y * t19;
-    let t28 = t3 * t20 + t4 * t15;
-    let t29 = t3 * t15 - t4 * t20;
+    let t28 = fma(t4, t15, t3 * t20);
+    let t29 = fma(-t4, t20, t3 * t15);
     let t30 = -t21;
     let t31 = p.o3y * t21;
     let t32 = t3 * t22;
     let t33 = -t4 * t22;
     let t34 = -t23;
-    let t35 = p.o1z + p.o3y * t23;
-    let t36 = t5 * t24 + t6 * t26;
-    let t37 = t5 * t26 - t6 * t24;
+    let t35 = fma(p.o3y, t23, p.o1z);
+    let t36 = fma(t6, t26, t5 * t24);
+    let t37 = fma(-t6, t24, t5 * t26);
     let t38 = -t25;
-    let t39 = t27 + p.o4x * t24;
-    let t40 = t5 * t28 + t6 * t30;
-    let t41 = t5 * t30 - t6 * t28;
+    let t39 = fma(p.o4x, t24, t27);
+    let t40 = fma(t6, t30, t5 * t28);
+    let t41 = fma(-t6, t28, t5 * t30);
     let t42 = -t29;
-    let t43 = t31 + p.o4x * t28;
-    let t44 = t5 * t32 + t6 * t34;
-    let t45 = t5 * t34 - t6 * t32;
+    let t43 = fma(p.o4x, t28, t31);
+    let t44 = fma(t6, t34, t5 * t32);
+    let t45 = fma(-t6, t32, t5 * t34);
     let t46 = -t33;
-    let t47 = t35 + p.o4x * t32;
-    let t48 = t7 * t36 - t8 * t38;
-    let t49 = -t8 * t36 - t7 * t38;
-    let t50 = t39 + p.o5x * t36 + p.o5y * t37;
-    let t51 = t7 * t40 - t8 * t42;
-    let t52 = -t8 * t40 - t7 * t42;
-    let t53 = t43 + p.o5x * t40 + p.o5y * t41;
-    let t54 = t7 * t44 - t8 * t46;
-    let t55 = -t8 * t44 - t7 * t46;
-    let t56 = t47 + p.o5x * t44 + p.o5y * t45;
-    let t57 = t9 * t48 + t10 * t37;
-    let t58 = t9 * t37 - t10 * t48;
+    let t47 = fma(p.o4x, t32, t35);
+    let t48 = fma(-t8, t38, t7 * t36);
+    let t49 = fma(-t7, t38, -t8 * t36);
+    let t50 = fma(p.o5y, t37, fma(p.o5x, t36, t39));
+    let t51 = fma(-t8, t42, t7 * t40);
+    let t52 = fma(-t7, t42, -t8 * t40);
+    let t53 = fma(p.o5y, t41, fma(p.o5x, t40, t43));
+    let t54 = fma(-t8, t46, t7 * t44);
+    let t55 = fma(-t7, t46, -t8 * t44);
+    let t56 = fma(p.o5y, t45, fma(p.o5x, t44, t47));
+    let t57 = fma(t10, t37, t9 * t48);
+    let t58 = fma(-t10, t48, t9 * t37);
     let t59 = -t49;
-    let t60 = t9 * t51 + t10 * t41;
-    let t61 = t9 * t41 - t10 * t51;
+    let t60 = fma(t10, t41, t9 * t51);
+    let t61 = fma(-t10, t51, t9 * t41);
     let t62 = -t52;
-    let t63 = t9 * t54 + t10 * t45;
-    let t64 = t9 * t45 - t10 * t54;
+    let t63 = fma(t10, t45, t9 * t54);
+    let t64 = fma(-t10, t54, t9 * t45);
     let t65 = -t55;
-    let t66 = t11 * t57 + t12 * t59;
-    let t67 = t11 * t59 - t12 * t57;
+    let t66 = fma(t12, t59, t11 * t57);
+    let t67 = fma(-t12, t57, t11 * t59);
     let t68 = -t58;
-    let t69 = t50 + p.o7x * t57;
-    let t70 = t11 * t60 + t12 * t62;
-    let t71 = t11 * t62 - t12 * t60;
+    let t69 = fma(p.o7x, t57, t50);
+    let t70 = fma(t12, t62, t11 * t60);
+    let t71 = fma(-t12, t60, t11 * t62);
     let t72 = -t61;
-    let t73 = t53 + p.o7x * t60;
-    let t74 = t11 * t63 + t12 * t65;
-    let t75 = t11 * t65 - t12 * t63;
+    let t73 = fma(p.o7x, t60, t53);
+    let t74 = fma(t12, t65, t11 * t63);
+    let t75 = fma(-t12, t63, t11 * t65);
     let t76 = -t64;
-    let t77 = t56 + p.o7x * t63;
+    let t77 = fma(p.o7x, t63, t56);
     let t78 = p.c7x * t12;
     let t79 = p.c7y * t11;
     let t80 = -t78 - t79;
     let t81 = p.m5 * p.c5y;
     let t82 = p.m6 * p.c6z;
-    let t83 = p.m7 * t80 + t81 - t82;
+    let t83 = fma(p.m7, t80, t81) - t82;
     let t84 = p.m6 * p.c6y;
     let t85 = p.m7 * p.c7z;
     let t86 = t84 - t85;
     let t87 = p.m6 * p.c6x;
-    let t88 = p.m7 * (t14 - p.o7x - t13) - t87;
+    let t88 = fma(p.m7, t14 - p.o7x - t13, -t87);
     let t89 = t78 + t79;
     let t90 = -p.m5 - p.m6 - p.m7;
     let t91 = t85 - t84;
     let t92 = p.m5 * p.c5z;
     let t93 = p.m4 * p.c4y;
-    let t94 = t82 - t81 + p.m7 * t89;
+    let t94 = fma(p.m7, t89, t82 - t81);
     let t95 = p.m4 * p.c4x;
-    let t96 = t87 + p.m7 * (p.o7x + t13 - t14);
+    let t96 = fma(p.m7, p.o7x + t13 - t14, t87);
     let t97 = p.m5 + p.m6 + p.m7;
     let t98 = t14 - t13;
     let t99 = p.m3 * p.c3x;
-    let t100 = p.c1x * t15 + p.c1y * t16;
-    let t101 = p.c1x * t17 + p.c1y * t15;
+    let t100 = fma(p.c1y, t16, p.c1x * t15);
+    let t101 = fma(p.c1y, t15, p.c1x * t17);
     let t102 = p.o1z + p.c1z;
     let t103 = -p.o1z * t15;
     let t104 = p.o1z * t16;
@@ -4700,326 +5777,369 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t108 = dq2 * t104;
     let t109 = -dq1 * t15;
     let t110 = dq1 * t16;
-    let t111 = t15 * t105 - t16 * t106;
+    let t111 = fma(-t16, t106, t15 * t105);
     let t112 = -dq1 * t104;
     let t113 = dq1 * t103;
-    let t114 = t104 * t105 - t103 * t106 + t15 * t107 - t16 * t108;
-    let t115 = p.c2x * t18 + p.c2y * t19 + p.c2z * t16;
-    let t116 = p.c2x * t20 + p.c2y * t21 + p.c2z * t15;
-    let t117 = p.o1z + p.c2x * t22 + p.c2y * t23;
-    let t118 = p.i2xx * t18 + p.i2xy * t19 + p.i2xz * t16;
-    let t119 = p.i2xy * t18 + p.i2yy * t19 + p.i2yz * t16;
-    let t120 = p.i2xz * t18 + p.i2yz * t19 + p.i2zz * t16;
-    let t121 = p.i2xx * t20 + p.i2xy * t21 + p.i2xz * t15;
-    let t122 = p.i2xy * t20 + p.i2yy * t21 + p.i2yz * t15;
-    let t123 = t18 * t118 + t19 * t119 + t16 * t120;
-    let t124 = t20 * t118 + t21 * t119 + t15 * t120;
-    let t125 = t22 * t118 + t23 * t119;
-    let t126 = t20 * t121 + t21 * t122
-        + t15 * (p.i2xz * t20 + p.i2yz * t21 + p.i2zz * t15);
-    let t127 = t22 * t121 + t23 * t122;
-    let t128 = t22 * (p.i2xx * t22 + p.i2xy * t23) + t23 * (p.i2xy * t22 + p.i2yy * t23);
+    let t114 = fma(-t16, t108, fma(t15, t107, fma(-t103, t106, t104 * t105)));
+    let t115 = fma(p.c2z, t16, fma(p.c2y, t19, p.c2x * t18));
+    let t116 = fma(p.c2z, t15, fma(p.c2y, t21, p.c2x * t20));
+    let t117 = fma(p.c2y, t23, fma(p.c2x, t22, p.o1z));
+    let t118 = fma(p.i2xz, t16, fma(p.i2xy, t19, p.i2xx * t18));
+    let t119 = fma(p.i2yz, t16, fma(p.i2yy, t19, p.i2xy * t18));
+    let t120 = fma(p.i2zz, t16, fma(p.i2yz, t19, p.i2xz * t18));
+    let t121 = fma(p.i2xz, t15, fma(p.i2xy, t21, p.i2xx * t20));
+    let t122 = fma(p.i2yz, t15, fma(p.i2yy, t21, p.i2xy * t20));
+    let t123 = fma(t16, t120, fma(t19, t119, t18 * t118));
+    let t124 = fma(t15, t120, fma(t21, t119, t20 * t118));
+    let t125 = fma(t23, t119, t22 * t118);
+    let t126 = fma(
+        t15,
+        fma(p.i2zz, t15, fma(p.i2yz, t21, p.i2xz * t20)),
+        fma(t21, t122, t20 * t121),
+    );
+    let t127 = fma(t23, t122, t22 * t121);
+    let t128 = fma(
+        t23,
+        fma(p.i2yy, t23, p.i2xy * t22),
+        t22 * fma(p.i2xy, t23, p.i2xx * t22),
+    );
     let t129 = p.m2 * t115;
     let t130 = p.m2 * t116;
     let t131 = p.m2 * t117;
-    let t132 = p.m2 * (t115 * t115 + t116 * t116 + t117 * t117);
-    let t133 = t123 - t115 * t129 + t132;
-    let t134 = t124 - t116 * t129;
-    let t135 = t125 - t117 * t129;
-    let t136 = t126 + t132 - t116 * t130;
-    let t137 = t127 - t117 * t130;
-    let t138 = t128 + t132 - t117 * t131;
-    let t139 = t107 + t106 * t117 - dq1 * t116;
-    let t140 = t108 + dq1 * t115 - t105 * t117;
-    let t141 = t105 * t116 - t106 * t115;
+    let t132 = p.m2 * fma(t117, t117, fma(t116, t116, t115 * t115));
+    let t133 = fma(-t115, t129, t123) + t132;
+    let t134 = fma(-t116, t129, t124);
+    let t135 = fma(-t117, t129, t125);
+    let t136 = fma(-t116, t130, t126 + t132);
+    let t137 = fma(-t117, t130, t127);
+    let t138 = fma(-t117, t131, t128 + t132);
+    let t139 = fma(-dq1, t116, fma(t106, t117, t107));
+    let t140 = fma(-t105, t117, fma(dq1, t115, t108));
+    let t141 = fma(-t106, t115, t105 * t116);
     let t142 = t106 * t125;
     let t143 = dq1 * t124;
     let t144 = t105 * t127;
     let t145 = p.m2 * t139;
     let t146 = p.m2 * t140;
     let t147 = p.m2 * t141;
-    let t148 = p.m2 * (t115 * t139 + t116 * t140 + t117 * t141);
-    let t149 = t31 * t34 - t30 * t35;
-    let t150 = t26 * t35 - t27 * t34;
-    let t151 = t27 * t30 - t26 * t31;
-    let t152 = t105 + dq3 * t26;
-    let t153 = t106 + dq3 * t30;
-    let t154 = dq1 + dq3 * t34;
-    let t155 = t107 + dq3 * t149;
-    let t156 = t108 + dq3 * t150;
+    let t148 = p.m2 * fma(t117, t141, fma(t116, t140, t115 * t139));
+    let t149 = fma(-t30, t35, t31 * t34);
+    let t150 = fma(-t27, t34, t26 * t35);
+    let t151 = fma(-t26, t31, t27 * t30);
+    let t152 = fma(dq3, t26, t105);
+    let t153 = fma(dq3, t30, t106);
+    let t154 = fma(dq3, t34, dq1);
+    let t155 = fma(dq3, t149, t107);
+    let t156 = fma(dq3, t150, t108);
     let t157 = dq3 * t151;
-    let t158 = t34 * t153 - t30 * t154;
-    let t159 = t26 * t154 - t34 * t152;
-    let t160 = t30 * t152 - t26 * t153;
-    let t161 = t151 * t153 - t150 * t154 + t34 * t156 - t30 * t157;
-    let t162 = t149 * t154 - t151 * t152 + t26 * t157 - t34 * t155;
-    let t163 = t150 * t152 - t149 * t153 + t30 * t155 - t26 * t156;
-    let t164 = t27 + p.c3x * t24 + p.c3y * t25 + p.c3z * t26;
-    let t165 = t31 + p.c3x * t28 + p.c3y * t29 + p.c3z * t30;
-    let t166 = t35 + p.c3x * t32 + p.c3y * t33 + p.c3z * t34;
-    let t167 = p.i3xx * t24 + p.i3xy * t25 + p.i3xz * t26;
-    let t168 = p.i3xy * t24 + p.i3yy * t25 + p.i3yz * t26;
-    let t169 = p.i3xz * t24 + p.i3yz * t25 + p.i3zz * t26;
-    let t170 = p.i3xx * t28 + p.i3xy * t29 + p.i3xz * t30;
-    let t171 = p.i3xy * t28 + p.i3yy * t29 + p.i3yz * t30;
-    let t172 = p.i3xz * t28 + p.i3yz * t29 + p.i3zz * t30;
-    let t173 = t24 * t167 + t25 * t168 + t26 * t169;
-    let t174 = t28 * t167 + t29 * t168 + t30 * t169;
-    let t175 = t32 * t167 + t33 * t168 + t34 * t169;
-    let t176 = t28 * t170 + t29 * t171 + t30 * t172;
-    let t177 = t32 * t170 + t33 * t171 + t34 * t172;
-    let t178 = t32 * (p.i3xx * t32 + p.i3xy * t33 + p.i3xz * t34)
-        + t33 * (p.i3xy * t32 + p.i3yy * t33 + p.i3yz * t34)
-        + t34 * (p.i3xz * t32 + p.i3yz * t33 + p.i3zz * t34);
+    let t158 = fma(-t30, t154, t34 * t153);
+    let t159 = fma(-t34, t152, t26 * t154);
+    let t160 = fma(-t26, t153, t30 * t152);
+    let t161 = fma(-t30, t157, fma(t34, t156, fma(-t150, t154, t151 * t153)));
+    let t162 = fma(-t34, t155, fma(t26, t157, fma(-t151, t152, t149 * t154)));
+    let t163 = fma(-t26, t156, fma(t30, t155, fma(-t149, t153, t150 * t152)));
+    let t164 = fma(p.c3z, t26, fma(p.c3y, t25, fma(p.c3x, t24, t27)));
+    let t165 = fma(p.c3z, t30, fma(p.c3y, t29, fma(p.c3x, t28, t31)));
+    let t166 = fma(p.c3z, t34, fma(p.c3y, t33, fma(p.c3x, t32, t35)));
+    let t167 = fma(p.i3xz, t26, fma(p.i3xy, t25, p.i3xx * t24));
+    let t168 = fma(p.i3yz, t26, fma(p.i3yy, t25, p.i3xy * t24));
+    let t169 = fma(p.i3zz, t26, fma(p.i3yz, t25, p.i3xz * t24));
+    let t170 = fma(p.i3xz, t30, fma(p.i3xy, t29, p.i3xx * t28));
+    let t171 = fma(p.i3yz, t30, fma(p.i3yy, t29, p.i3xy * t28));
+    let t172 = fma(p.i3zz, t30, fma(p.i3yz, t29, p.i3xz * t28));
+    let t173 = fma(t26, t169, fma(t25, t168, t24 * t167));
+    let t174 = fma(t30, t169, fma(t29, t168, t28 * t167));
+    let t175 = fma(t34, t169, fma(t33, t168, t32 * t167));
+    let t176 = fma(t30, t172, fma(t29, t171, t28 * t170));
+    let t177 = fma(t34, t172, fma(t33, t171, t32 * t170));
+    let t178 = fma(
+        t34,
+        fma(p.i3zz, t34, fma(p.i3yz, t33, p.i3xz * t32)),
+        fma(
+            t33,
+            fma(p.i3yz, t34, fma(p.i3yy, t33, p.i3xy * t32)),
+            t32 * fma(p.i3xz, t34, fma(p.i3xy, t33, p.i3xx * t32)),
+        ),
+    );
     let t179 = p.m3 * t164;
     let t180 = p.m3 * t165;
     let t181 = p.m3 * t166;
-    let t182 = p.m3 * (t164 * t164 + t165 * t165 + t166 * t166);
-    let t183 = t173 - t164 * t179 + t182;
-    let t184 = t174 - t165 * t179;
-    let t185 = t175 - t166 * t179;
-    let t186 = t176 + t182 - t165 * t180;
-    let t187 = t177 - t166 * t180;
-    let t188 = t178 + t182 - t166 * t181;
-    let t189 = t155 + t153 * t166 - t154 * t165;
-    let t190 = t156 + t154 * t164 - t152 * t166;
-    let t191 = t157 + t152 * t165 - t153 * t164;
+    let t182 = p.m3 * fma(t166, t166, fma(t165, t165, t164 * t164));
+    let t183 = fma(-t164, t179, t173) + t182;
+    let t184 = fma(-t165, t179, t174);
+    let t185 = fma(-t166, t179, t175);
+    let t186 = fma(-t165, t180, t176 + t182);
+    let t187 = fma(-t166, t180, t177);
+    let t188 = fma(-t166, t181, t178 + t182);
+    let t189 = fma(-t154, t165, fma(t153, t166, t155));
+    let t190 = fma(-t152, t166, fma(t154, t164, t156));
+    let t191 = fma(-t153, t164, fma(t152, t165, t157));
     let t192 = t153 * t175;
     let t193 = t154 * t174;
     let t194 = t152 * t177;
     let t195 = p.m3 * t189;
     let t196 = p.m3 * t190;
     let t197 = p.m3 * t191;
-    let t198 = p.m3 * (t164 * t189 + t165 * t190 + t166 * t191);
-    let t199 = t43 * t46 - t42 * t47;
-    let t200 = t38 * t47 - t39 * t46;
-    let t201 = t39 * t42 - t38 * t43;
-    let t202 = t152 + dq4 * t38;
-    let t203 = t153 + dq4 * t42;
-    let t204 = t154 + dq4 * t46;
-    let t205 = t155 + dq4 * t199;
-    let t206 = t156 + dq4 * t200;
-    let t207 = t157 + dq4 * t201;
-    let t208 = t46 * t203 - t42 * t204;
-    let t209 = t38 * t204 - t46 * t202;
-    let t210 = t42 * t202 - t38 * t203;
-    let t211 = t201 * t203 - t200 * t204 + t46 * t206 - t42 * t207;
-    let t212 = t199 * t204 - t201 * t202 + t38 * t207 - t46 * t205;
-    let t213 = t200 * t202 - t199 * t203 + t42 * t205 - t38 * t206;
-    let t214 = t39 + p.c4x * t36 + p.c4y * t37 + p.c4z * t38;
-    let t215 = t43 + p.c4x * t40 + p.c4y * t41 + p.c4z * t42;
-    let t216 = t47 + p.c4x * t44 + p.c4y * t45 + p.c4z * t46;
-    let t217 = p.i4xx * t36 + p.i4xy * t37 + p.i4xz * t38;
-    let t218 = p.i4xy * t36 + p.i4yy * t37 + p.i4yz * t38;
-    let t219 = p.i4xz * t36 + p.i4yz * t37 + p.i4zz * t38;
-    let t220 = p.i4xx * t40 + p.i4xy * t41 + p.i4xz * t42;
-    let t221 = p.i4xy * t40 + p.i4yy * t41 + p.i4yz * t42;
-    let t222 = p.i4xz * t40 + p.i4yz * t41 + p.i4zz * t42;
-    let t223 = t36 * t217 + t37 * t218 + t38 * t219;
-    let t224 = t40 * t217 + t41 * t218 + t42 * t219;
-    let t225 = t44 * t217 + t45 * t218 + t46 * t219;
-    let t226 = t40 * t220 + t41 * t221 + t42 * t222;
-    let t227 = t44 * t220 + t45 * t221 + t46 * t222;
-    let t228 = t44 * (p.i4xx * t44 + p.i4xy * t45 + p.i4xz * t46)
-        + t45 * (p.i4xy * t44 + p.i4yy * t45 + p.i4yz * t46)
-        + t46 * (p.i4xz * t44 + p.i4yz * t45 + p.i4zz * t46);
+    let t198 = p.m3 * fma(t166, t191, fma(t165, t190, t164 * t189));
+    let t199 = fma(-t42, t47, t43 * t46);
+    let t200 = fma(-t39, t46, t38 * t47);
+    let t201 = fma(-t38, t43, t39 * t42);
+    let t202 = fma(dq4, t38, t152);
+    let t203 = fma(dq4, t42, t153);
+    let t204 = fma(dq4, t46, t154);
+    let t205 = fma(dq4, t199, t155);
+    let t206 = fma(dq4, t200, t156);
+    let t207 = fma(dq4, t201, t157);
+    let t208 = fma(-t42, t204, t46 * t203);
+    let t209 = fma(-t46, t202, t38 * t204);
+    let t210 = fma(-t38, t203, t42 * t202);
+    let t211 = fma(-t42, t207, fma(t46, t206, fma(-t200, t204, t201 * t203)));
+    let t212 = fma(-t46, t205, fma(t38, t207, fma(-t201, t202, t199 * t204)));
+    let t213 = fma(-t38, t206, fma(t42, t205, fma(-t199, t203, t200 * t202)));
+    let t214 = fma(p.c4z, t38, fma(p.c4y, t37, fma(p.c4x, t36, t39)));
+    let t215 = fma(p.c4z, t42, fma(p.c4y, t41, fma(p.c4x, t40, t43)));
+    let t216 = fma(p.c4z, t46, fma(p.c4y, t45, fma(p.c4x, t44, t47)));
+    let t217 = fma(p.i4xz, t38, fma(p.i4xy, t37, p.i4xx * t36));
+    let t218 = fma(p.i4yz, t38, fma(p.i4yy, t37, p.i4xy * t36));
+    let t219 = fma(p.i4zz, t38, fma(p.i4yz, t37, p.i4xz * t36));
+    let t220 = fma(p.i4xz, t42, fma(p.i4xy, t41, p.i4xx * t40));
+    let t221 = fma(p.i4yz, t42, fma(p.i4yy, t41, p.i4xy * t40));
+    let t222 = fma(p.i4zz, t42, fma(p.i4yz, t41, p.i4xz * t40));
+    let t223 = fma(t38, t219, fma(t37, t218, t36 * t217));
+    let t224 = fma(t42, t219, fma(t41, t218, t40 * t217));
+    let t225 = fma(t46, t219, fma(t45, t218, t44 * t217));
+    let t226 = fma(t42, t222, fma(t41, t221, t40 * t220));
+    let t227 = fma(t46, t222, fma(t45, t221, t44 * t220));
+    let t228 = fma(
+        t46,
+        fma(p.i4zz, t46, fma(p.i4yz, t45, p.i4xz * t44)),
+        fma(
+            t45,
+            fma(p.i4yz, t46, fma(p.i4yy, t45, p.i4xy * t44)),
+            t44 * fma(p.i4xz, t46, fma(p.i4xy, t45, p.i4xx * t44)),
+        ),
+    );
     let t229 = p.m4 * t214;
     let t230 = p.m4 * t215;
     let t231 = p.m4 * t216;
-    let t232 = p.m4 * (t214 * t214 + t215 * t215 + t216 * t216);
-    let t233 = t223 - t214 * t229 + t232;
-    let t234 = t224 - t215 * t229;
-    let t235 = t225 - t216 * t229;
-    let t236 = t226 + t232 - t215 * t230;
-    let t237 = t227 - t216 * t230;
-    let t238 = t228 + t232 - t216 * t231;
-    let t239 = t205 + t203 * t216 - t204 * t215;
-    let t240 = t206 + t204 * t214 - t202 * t216;
-    let t241 = t207 + t202 * t215 - t203 * t214;
+    let t232 = p.m4 * fma(t216, t216, fma(t215, t215, t214 * t214));
+    let t233 = fma(-t214, t229, t223) + t232;
+    let t234 = fma(-t215, t229, t224);
+    let t235 = fma(-t216, t229, t225);
+    let t236 = fma(-t215, t230, t226 + t232);
+    let t237 = fma(-t216, t230, t227);
+    let t238 = fma(-t216, t231, t228 + t232);
+    let t239 = fma(-t204, t215, fma(t203, t216, t205));
+    let t240 = fma(-t202, t216, fma(t204, t214, t206));
+    let t241 = fma(-t203, t214, fma(t202, t215, t207));
     let t242 = t203 * t225;
     let t243 = t204 * t224;
     let t244 = t202 * t227;
     let t245 = p.m4 * t239;
     let t246 = p.m4 * t240;
     let t247 = p.m4 * t241;
-    let t248 = p.m4 * (t214 * t239 + t215 * t240 + t216 * t241);
-    let t249 = t45 * t53 - t41 * t56;
-    let t250 = t37 * t56 - t45 * t50;
-    let t251 = t41 * t50 - t37 * t53;
-    let t252 = t202 + dq5 * t37;
-    let t253 = t203 + dq5 * t41;
-    let t254 = t204 + dq5 * t45;
-    let t255 = t205 + dq5 * t249;
-    let t256 = t206 + dq5 * t250;
-    let t257 = t207 + dq5 * t251;
-    let t258 = t45 * t253 - t41 * t254;
-    let t259 = t37 * t254 - t45 * t252;
-    let t260 = t41 * t252 - t37 * t253;
-    let t261 = t251 * t253 - t250 * t254 + t45 * t256 - t41 * t257;
-    let t262 = t249 * t254 - t251 * t252 + t37 * t257 - t45 * t255;
-    let t263 = t250 * t252 - t249 * t253 + t41 * t255 - t37 * t256;
-    let t264 = t50 + p.c5x * t48 + p.c5y * t49 + p.c5z * t37;
-    let t265 = t53 + p.c5x * t51 + p.c5y * t52 + p.c5z * t41;
-    let t266 = t56 + p.c5x * t54 + p.c5y * t55 + p.c5z * t45;
-    let t267 = p.i5xx * t48 + p.i5xy * t49 + p.i5xz * t37;
-    let t268 = p.i5xy * t48 + p.i5yy * t49 + p.i5yz * t37;
-    let t269 = p.i5xz * t48 + p.i5yz * t49 + p.i5zz * t37;
-    let t270 = p.i5xx * t51 + p.i5xy * t52 + p.i5xz * t41;
-    let t271 = p.i5xy * t51 + p.i5yy * t52 + p.i5yz * t41;
-    let t272 = p.i5xz * t51 + p.i5yz * t52 + p.i5zz * t41;
-    let t273 = t48 * t267 + t49 * t268 + t37 * t269;
-    let t274 = t51 * t267 + t52 * t268 + t41 * t269;
-    let t275 = t54 * t267 + t55 * t268 + t45 * t269;
-    let t276 = t51 * t270 + t52 * t271 + t41 * t272;
-    let t277 = t54 * t270 + t55 * t271 + t45 * t272;
-    let t278 = t54 * (p.i5xx * t54 + p.i5xy * t55 + p.i5xz * t45)
-        + t55 * (p.i5xy * t54 + p.i5yy * t55 + p.i5yz * t45)
-        + t45 * (p.i5xz * t54 + p.i5yz * t55 + p.i5zz * t45);
+    let t248 = p.m4 * fma(t216, t241, fma(t215, t240, t214 * t239));
+    let t249 = fma(-t41, t56, t45 * t53);
+    let t250 = fma(-t45, t50, t37 * t56);
+    let t251 = fma(-t37, t53, t41 * t50);
+    let t252 = fma(dq5, t37, t202);
+    let t253 = fma(dq5, t41, t203);
+    let t254 = fma(dq5, t45, t204);
+    let t255 = fma(dq5, t249, t205);
+    let t256 = fma(dq5, t250, t206);
+    let t257 = fma(dq5, t251, t207);
+    let t258 = fma(-t41, t254, t45 * t253);
+    let t259 = fma(-t45, t252, t37 * t254);
+    let t260 = fma(-t37, t253, t41 * t252);
+    let t261 = fma(-t41, t257, fma(t45, t256, fma(-t250, t254, t251 * t253)));
+    let t262 = fma(-t45, t255, fma(t37, t257, fma(-t251, t252, t249 * t254)));
+    let t263 = fma(-t37, t256, fma(t41, t255, fma(-t249, t253, t250 * t252)));
+    let t264 = fma(p.c5z, t37, fma(p.c5y, t49, fma(p.c5x, t48, t50)));
+    let t265 = fma(p.c5z, t41, fma(p.c5y, t52, fma(p.c5x, t51, t53)));
+    let t266 = fma(p.c5z, t45, fma(p.c5y, t55, fma(p.c5x, t54, t56)));
+    let t267 = fma(p.i5xz, t37, fma(p.i5xy, t49, p.i5xx * t48));
+    let t268 = fma(p.i5yz, t37, fma(p.i5yy, t49, p.i5xy * t48));
+    let t269 = fma(p.i5zz, t37, fma(p.i5yz, t49, p.i5xz * t48));
+    let t270 = fma(p.i5xz, t41, fma(p.i5xy, t52, p.i5xx * t51));
+    let t271 = fma(p.i5yz, t41, fma(p.i5yy, t52, p.i5xy * t51));
+    let t272 = fma(p.i5zz, t41, fma(p.i5yz, t52, p.i5xz * t51));
+    let t273 = fma(t37, t269, fma(t49, t268, t48 * t267));
+    let t274 = fma(t41, t269, fma(t52, t268, t51 * t267));
+    let t275 = fma(t45, t269, fma(t55, t268, t54 * t267));
+    let t276 = fma(t41, t272, fma(t52, t271, t51 * t270));
+    let t277 = fma(t45, t272, fma(t55, t271, t54 * t270));
+    let t278 = fma(
+        t45,
+        fma(p.i5zz, t45, fma(p.i5yz, t55, p.i5xz * t54)),
+        fma(
+            t55,
+            fma(p.i5yz, t45, fma(p.i5yy, t55, p.i5xy * t54)),
+            t54 * fma(p.i5xz, t45, fma(p.i5xy, t55, p.i5xx * t54)),
+        ),
+    );
     let t279 = p.m5 * t264;
     let t280 = p.m5 * t265;
     let t281 = p.m5 * t266;
-    let t282 = p.m5 * (t264 * t264 + t265 * t265 + t266 * t266);
-    let t283 = t273 - t264 * t279 + t282;
-    let t284 = t274 - t265 * t279;
-    let t285 = t275 - t266 * t279;
-    let t286 = t276 + t282 - t265 * t280;
-    let t287 = t277 - t266 * t280;
-    let t288 = t278 + t282 - t266 * t281;
-    let t289 = t255 + t253 * t266 - t254 * t265;
-    let t290 = t256 + t254 * t264 - t252 * t266;
-    let t291 = t257 + t252 * t265 - t253 * t264;
+    let t282 = p.m5 * fma(t266, t266, fma(t265, t265, t264 * t264));
+    let t283 = fma(-t264, t279, t273) + t282;
+    let t284 = fma(-t265, t279, t274);
+    let t285 = fma(-t266, t279, t275);
+    let t286 = fma(-t265, t280, t276 + t282);
+    let t287 = fma(-t266, t280, t277);
+    let t288 = fma(-t266, t281, t278 + t282);
+    let t289 = fma(-t254, t265, fma(t253, t266, t255));
+    let t290 = fma(-t252, t266, fma(t254, t264, t256));
+    let t291 = fma(-t253, t264, fma(t252, t265, t257));
     let t292 = t253 * t275;
     let t293 = t254 * t274;
     let t294 = t252 * t277;
     let t295 = p.m5 * t289;
     let t296 = p.m5 * t290;
     let t297 = p.m5 * t291;
-    let t298 = p.m5 * (t264 * t289 + t265 * t290 + t266 * t291);
-    let t299 = t53 * t65 - t56 * t62;
-    let t300 = t56 * t59 - t50 * t65;
-    let t301 = t50 * t62 - t53 * t59;
-    let t302 = t252 + dq6 * t59;
-    let t303 = t253 + dq6 * t62;
-    let t304 = t254 + dq6 * t65;
-    let t305 = t255 + dq6 * t299;
-    let t306 = t256 + dq6 * t300;
-    let t307 = t257 + dq6 * t301;
-    let t308 = t65 * t303 - t62 * t304;
-    let t309 = t59 * t304 - t65 * t302;
-    let t310 = t62 * t302 - t59 * t303;
-    let t311 = t301 * t303 - t300 * t304 + t65 * t306 - t62 * t307;
-    let t312 = t299 * t304 - t301 * t302 + t59 * t307 - t65 * t305;
-    let t313 = t300 * t302 - t299 * t303 + t62 * t305 - t59 * t306;
-    let t314 = t50 + p.c6x * t57 + p.c6y * t58 + p.c6z * t59;
-    let t315 = t53 + p.c6x * t60 + p.c6y * t61 + p.c6z * t62;
-    let t316 = t56 + p.c6x * t63 + p.c6y * t64 + p.c6z * t65;
-    let t317 = p.i6xx * t57 + p.i6xy * t58 + p.i6xz * t59;
-    let t318 = p.i6xy * t57 + p.i6yy * t58 + p.i6yz * t59;
-    let t319 = p.i6xz * t57 + p.i6yz * t58 + p.i6zz * t59;
-    let t320 = p.i6xx * t60 + p.i6xy * t61 + p.i6xz * t62;
-    let t321 = p.i6xy * t60 + p.i6yy * t61 + p.i6yz * t62;
-    let t322 = p.i6xz * t60 + p.i6yz * t61 + p.i6zz * t62;
-    let t323 = t57 * t317 + t58 * t318 + t59 * t319;
-    let t324 = t60 * t317 + t61 * t318 + t62 * t319;
-    let t325 = t63 * t317 + t64 * t318 + t65 * t319;
-    let t326 = t60 * t320 + t61 * t321 + t62 * t322;
-    let t327 = t63 * t320 + t64 * t321 + t65 * t322;
-    let t328 = t63 * (p.i6xx * t63 + p.i6xy * t64 + p.i6xz * t65)
-        + t64 * (p.i6xy * t63 + p.i6yy * t64 + p.i6yz * t65)
-        + t65 * (p.i6xz * t63 + p.i6yz * t64 + p.i6zz * t65);
+    let t298 = p.m5 * fma(t266, t291, fma(t265, t290, t264 * t289));
+    let t299 = fma(-t56, t62, t53 * t65);
+    let t300 = fma(-t50, t65, t56 * t59);
+    let t301 = fma(-t53, t59, t50 * t62);
+    let t302 = fma(dq6, t59, t252);
+    let t303 = fma(dq6, t62, t253);
+    let t304 = fma(dq6, t65, t254);
+    let t305 = fma(dq6, t299, t255);
+    let t306 = fma(dq6, t300, t256);
+    let t307 = fma(dq6, t301, t257);
+    let t308 = fma(-t62, t304, t65 * t303);
+    let t309 = fma(-t65, t302, t59 * t304);
+    let t310 = fma(-t59, t303, t62 * t302);
+    let t311 = fma(-t62, t307, fma(t65, t306, fma(-t300, t304, t301 * t303)));
+    let t312 = fma(-t65, t305, fma(t59, t307, fma(-t301, t302, t299 * t304)));
+    let t313 = fma(-t59, t306, fma(t62, t305, fma(-t299, t303, t300 * t302)));
+    let t314 = fma(p.c6z, t59, fma(p.c6y, t58, fma(p.c6x, t57, t50)));
+    let t315 = fma(p.c6z, t62, fma(p.c6y, t61, fma(p.c6x, t60, t53)));
+    let t316 = fma(p.c6z, t65, fma(p.c6y, t64, fma(p.c6x, t63, t56)));
+    let t317 = fma(p.i6xz, t59, fma(p.i6xy, t58, p.i6xx * t57));
+    let t318 = fma(p.i6yz, t59, fma(p.i6yy, t58, p.i6xy * t57));
+    let t319 = fma(p.i6zz, t59, fma(p.i6yz, t58, p.i6xz * t57));
+    let t320 = fma(p.i6xz, t62, fma(p.i6xy, t61, p.i6xx * t60));
+    let t321 = fma(p.i6yz, t62, fma(p.i6yy, t61, p.i6xy * t60));
+    let t322 = fma(p.i6zz, t62, fma(p.i6yz, t61, p.i6xz * t60));
+    let t323 = fma(t59, t319, fma(t58, t318, t57 * t317));
+    let t324 = fma(t62, t319, fma(t61, t318, t60 * t317));
+    let t325 = fma(t65, t319, fma(t64, t318, t63 * t317));
+    let t326 = fma(t62, t322, fma(t61, t321, t60 * t320));
+    let t327 = fma(t65, t322, fma(t64, t321, t63 * t320));
+    let t328 = fma(
+        t65,
+        fma(p.i6zz, t65, fma(p.i6yz, t64, p.i6xz * t63)),
+        fma(
+            t64,
+            fma(p.i6yz, t65, fma(p.i6yy, t64, p.i6xy * t63)),
+            t63 * fma(p.i6xz, t65, fma(p.i6xy, t64, p.i6xx * t63)),
+        ),
+    );
     let t329 = p.m6 * t314;
     let t330 = p.m6 * t315;
     let t331 = p.m6 * t316;
-    let t332 = p.m6 * (t314 * t314 + t315 * t315 + t316 * t316);
-    let t333 = t323 - t314 * t329 + t332;
-    let t334 = t324 - t315 * t329;
-    let t335 = t325 - t316 * t329;
-    let t336 = t326 + t332 - t315 * t330;
-    let t337 = t327 - t316 * t330;
-    let t338 = t328 + t332 - t316 * t331;
-    let t339 = t305 + t303 * t316 - t304 * t315;
-    let t340 = t306 + t304 * t314 - t302 * t316;
-    let t341 = t307 + t302 * t315 - t303 * t314;
+    let t332 = p.m6 * fma(t316, t316, fma(t315, t315, t314 * t314));
+    let t333 = fma(-t314, t329, t323) + t332;
+    let t334 = fma(-t315, t329, t324);
+    let t335 = fma(-t316, t329, t325);
+    let t336 = fma(-t315, t330, t326 + t332);
+    let t337 = fma(-t316, t330, t327);
+    let t338 = fma(-t316, t331, t328 + t332);
+    let t339 = fma(-t304, t315, fma(t303, t316, t305));
+    let t340 = fma(-t302, t316, fma(t304, t314, t306));
+    let t341 = fma(-t303, t314, fma(t302, t315, t307));
     let t342 = t303 * t325;
     let t343 = t304 * t324;
     let t344 = t302 * t327;
     let t345 = p.m6 * t339;
     let t346 = p.m6 * t340;
     let t347 = p.m6 * t341;
-    let t348 = p.m6 * (t314 * t339 + t315 * t340 + t316 * t341);
-    let t349 = t73 * t76 - t72 * t77;
-    let t350 = t68 * t77 - t69 * t76;
-    let t351 = t69 * t72 - t68 * t73;
-    let t352 = t302 + dq7 * t68;
-    let t353 = t303 + dq7 * t72;
-    let t354 = t304 + dq7 * t76;
-    let t355 = t305 + dq7 * t349;
-    let t356 = t306 + dq7 * t350;
-    let t357 = t307 + dq7 * t351;
-    let t358 = t76 * t353 - t72 * t354;
-    let t359 = t68 * t354 - t76 * t352;
-    let t360 = t72 * t352 - t68 * t353;
-    let t361 = t351 * t353 - t350 * t354 + t76 * t356 - t72 * t357;
-    let t362 = t349 * t354 - t351 * t352 + t68 * t357 - t76 * t355;
-    let t363 = t350 * t352 - t349 * t353 + t72 * t355 - t68 * t356;
-    let t364 = t69 + p.c7x * t66 + p.c7y * t67 + p.c7z * t68;
-    let t365 = t73 + p.c7x * t70 + p.c7y * t71 + p.c7z * t72;
-    let t366 = t77 + p.c7x * t74 + p.c7y * t75 + p.c7z * t76;
-    let t367 = p.i7xx * t66 + p.i7xy * t67 + p.i7xz * t68;
-    let t368 = p.i7xy * t66 + p.i7yy * t67 + p.i7yz * t68;
-    let t369 = p.i7xz * t66 + p.i7yz * t67 + p.i7zz * t68;
-    let t370 = p.i7xx * t70 + p.i7xy * t71 + p.i7xz * t72;
-    let t371 = p.i7xy * t70 + p.i7yy * t71 + p.i7yz * t72;
-    let t372 = p.i7xz * t70 + p.i7yz * t71 + p.i7zz * t72;
-    let t373 = t66 * t367 + t67 * t368 + t68 * t369;
-    let t374 = t70 * t367 + t71 * t368 + t72 * t369;
-    let t375 = t74 * t367 + t75 * t368 + t76 * t369;
-    let t376 = t70 * t370 + t71 * t371 + t72 * t372;
-    let t377 = t74 * t370 + t75 * t371 + t76 * t372;
-    let t378 = t74 * (p.i7xx * t74 + p.i7xy * t75 + p.i7xz * t76)
-        + t75 * (p.i7xy * t74 + p.i7yy * t75 + p.i7yz * t76)
-        + t76 * (p.i7xz * t74 + p.i7yz * t75 + p.i7zz * t76);
+    let t348 = p.m6 * fma(t316, t341, fma(t315, t340, t314 * t339));
+    let t349 = fma(-t72, t77, t73 * t76);
+    let t350 = fma(-t69, t76, t68 * t77);
+    let t351 = fma(-t68, t73, t69 * t72);
+    let t352 = fma(dq7, t68, t302);
+    let t353 = fma(dq7, t72, t303);
+    let t354 = fma(dq7, t76, t304);
+    let t355 = fma(dq7, t349, t305);
+    let t356 = fma(dq7, t350, t306);
+    let t357 = fma(dq7, t351, t307);
+    let t358 = fma(-t72, t354, t76 * t353);
+    let t359 = fma(-t76, t352, t68 * t354);
+    let t360 = fma(-t68, t353, t72 * t352);
+    let t361 = fma(-t72, t357, fma(t76, t356, fma(-t350, t354, t351 * t353)));
+    let t362 = fma(-t76, t355, fma(t68, t357, fma(-t351, t352, t349 * t354)));
+    let t363 = fma(-t68, t356, fma(t72, t355, fma(-t349, t353, t350 * t352)));
+    let t364 = fma(p.c7z, t68, fma(p.c7y, t67, fma(p.c7x, t66, t69)));
+    let t365 = fma(p.c7z, t72, fma(p.c7y, t71, fma(p.c7x, t70, t73)));
+    let t366 = fma(p.c7z, t76, fma(p.c7y, t75, fma(p.c7x, t74, t77)));
+    let t367 = fma(p.i7xz, t68, fma(p.i7xy, t67, p.i7xx * t66));
+    let t368 = fma(p.i7yz, t68, fma(p.i7yy, t67, p.i7xy * t66));
+    let t369 = fma(p.i7zz, t68, fma(p.i7yz, t67, p.i7xz * t66));
+    let t370 = fma(p.i7xz, t72, fma(p.i7xy, t71, p.i7xx * t70));
+    let t371 = fma(p.i7yz, t72, fma(p.i7yy, t71, p.i7xy * t70));
+    let t372 = fma(p.i7zz, t72, fma(p.i7yz, t71, p.i7xz * t70));
+    let t373 = fma(t68, t369, fma(t67, t368, t66 * t367));
+    let t374 = fma(t72, t369, fma(t71, t368, t70 * t367));
+    let t375 = fma(t76, t369, fma(t75, t368, t74 * t367));
+    let t376 = fma(t72, t372, fma(t71, t371, t70 * t370));
+    let t377 = fma(t76, t372, fma(t75, t371, t74 * t370));
+    let t378 = fma(
+        t76,
+        fma(p.i7zz, t76, fma(p.i7yz, t75, p.i7xz * t74)),
+        fma(
+            t75,
+            fma(p.i7yz, t76, fma(p.i7yy, t75, p.i7xy * t74)),
+            t74 * fma(p.i7xz, t76, fma(p.i7xy, t75, p.i7xx * t74)),
+        ),
+    );
     let t379 = p.m7 * t364;
     let t380 = p.m7 * t365;
     let t381 = p.m7 * t366;
-    let t382 = p.m7 * (t364 * t364 + t365 * t365 + t366 * t366);
-    let t383 = t373 - t364 * t379 + t382;
-    let t384 = t374 - t365 * t379;
-    let t385 = t375 - t366 * t379;
-    let t386 = t376 + t382 - t365 * t380;
-    let t387 = t377 - t366 * t380;
-    let t388 = t378 + t382 - t366 * t381;
-    let t389 = t355 + t353 * t366 - t354 * t365;
-    let t390 = t356 + t354 * t364 - t352 * t366;
-    let t391 = t357 + t352 * t365 - t353 * t364;
+    let t382 = p.m7 * fma(t366, t366, fma(t365, t365, t364 * t364));
+    let t383 = fma(-t364, t379, t373) + t382;
+    let t384 = fma(-t365, t379, t374);
+    let t385 = fma(-t366, t379, t375);
+    let t386 = fma(-t365, t380, t376 + t382);
+    let t387 = fma(-t366, t380, t377);
+    let t388 = fma(-t366, t381, t378 + t382);
+    let t389 = fma(-t354, t365, fma(t353, t366, t355));
+    let t390 = fma(-t352, t366, fma(t354, t364, t356));
+    let t391 = fma(-t353, t364, fma(t352, t365, t357));
     let t392 = t353 * t375;
     let t393 = t354 * t374;
     let t394 = t352 * t377;
     let t395 = p.m7 * t389;
     let t396 = p.m7 * t390;
     let t397 = p.m7 * t391;
-    let t398 = p.m7 * (t364 * t389 + t365 * t390 + t366 * t391);
-    let t399 = 2.0 * t392 - 2.0 * t393 + 2.0 * t398 - 2.0 * t364 * t395;
-    let t400 = t354 * t373 - t352 * t375 + t353 * t377 - t354 * t376 - t365 * t395
-        - t364 * t396;
-    let t401 = t352 * t374 - t353 * t373 + t353 * t378 - t354 * t377 - t366 * t395
-        - t364 * t397;
-    let t402 = 2.0 * t393 - 2.0 * t394 + 2.0 * t398 - 2.0 * t365 * t396;
-    let t403 = t352 * t376 - t353 * t374 + t354 * t375 - t352 * t378 - t366 * t396
-        - t365 * t397;
-    let t404 = 2.0 * t394 - 2.0 * t392 + 2.0 * t398 - 2.0 * t366 * t397;
-    let t405 = t352 * t383 + t353 * t384 + t354 * t385 + t357 * t380 - t356 * t381;
-    let t406 = t352 * t384 + t353 * t386 + t354 * t387 + t355 * t381 - t357 * t379;
-    let t407 = t352 * t385 + t353 * t387 + t354 * t388 + t356 * t379 - t355 * t380;
-    let t408 = p.m7 * t355 - t354 * t380 + t353 * t381;
-    let t409 = p.m7 * t356 - t352 * t381 + t354 * t379;
-    let t410 = p.m7 * t357 - t353 * t379 + t352 * t380;
-    let t411 = t68 * t383 + t72 * t384 + t76 * t385 + t351 * t380 - t350 * t381;
-    let t412 = t68 * t384 + t72 * t386 + t76 * t387 + t349 * t381 - t351 * t379;
-    let t413 = t68 * t385 + t72 * t387 + t76 * t388 + t350 * t379 - t349 * t380;
-    let t414 = p.m7 * t349 - t76 * t380 + t72 * t381;
-    let t415 = p.m7 * t350 - t68 * t381 + t76 * t379;
-    let t416 = p.m7 * t351 - t72 * t379 + t68 * t380;
+    let t398 = p.m7 * fma(t366, t391, fma(t365, t390, t364 * t389));
+    let t399 = fma(-2.0 * t364, t395, fma(2.0, t398, fma(-2.0, t393, 2.0 * t392)));
+    let t0_f = fma(-t354, t376, fma(t353, t377, fma(-t352, t375, t354 * t373)));
+    let t400 = fma(-t364, t396, fma(-t365, t395, t0_f));
+    let t1_f = fma(-t354, t377, fma(t353, t378, fma(-t353, t373, t352 * t374)));
+    let t401 = fma(-t364, t397, fma(-t366, t395, t1_f));
+    let t402 = fma(-2.0 * t365, t396, fma(2.0, t398, fma(-2.0, t394, 2.0 * t393)));
+    let t2_f = fma(-t352, t378, fma(t354, t375, fma(-t353, t374, t352 * t376)));
+    let t403 = fma(-t365, t397, fma(-t366, t396, t2_f));
+    let t404 = fma(-2.0 * t366, t397, fma(2.0, t398, fma(-2.0, t392, 2.0 * t394)));
+    let t3_f = fma(t357, t380, fma(t354, t385, fma(t353, t384, t352 * t383)));
+    let t405 = fma(-t356, t381, t3_f);
+    let t4_f = fma(t355, t381, fma(t354, t387, fma(t353, t386, t352 * t384)));
+    let t406 = fma(-t357, t379, t4_f);
+    let t5_f = fma(t356, t379, fma(t354, t388, fma(t353, t387, t352 * t385)));
+    let t407 = fma(-t355, t380, t5_f);
+    let t408 = fma(t353, t381, fma(-t354, t380, p.m7 * t355));
+    let t409 = fma(t354, t379, fma(-t352, t381, p.m7 * t356));
+    let t410 = fma(t352, t380, fma(-t353, t379, p.m7 * t357));
+    let t6_f = fma(t351, t380, fma(t76, t385, fma(t72, t384, t68 * t383)));
+    let t411 = fma(-t350, t381, t6_f);
+    let t7_f = fma(t349, t381, fma(t76, t387, fma(t72, t386, t68 * t384)));
+    let t412 = fma(-t351, t379, t7_f);
+    let t8_f = fma(t350, t379, fma(t76, t388, fma(t72, t387, t68 * t385)));
+    let t413 = fma(-t349, t380, t8_f);
+    let t414 = fma(t72, t381, fma(-t76, t380, p.m7 * t349));
+    let t415 = fma(t76, t379, fma(-t68, t381, p.m7 * t350));
+    let t416 = fma(t68, t380, fma(-t72, t379, p.m7 * t351));
     let t417 = t68 * t399;
     let t418 = t72 * t400;
     let t419 = t76 * t401;
@@ -5059,30 +6179,39 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t453 = t68 * t410;
     let t454 = t68 * t409;
     let t455 = t72 * t408;
-    let t456 = t358 * t383 + t359 * t384 + t360 * t385 + t363 * t380 - t362 * t381
-        + 0.5 * t417 + 0.5 * t418 + 0.5 * t419 + 0.5 * t426 - 0.5 * t427 + 0.5 * t438
-        - 0.5 * t439 + 0.5 * t444 - 0.5 * t445;
-    let t457 = t358 * t384 + t359 * t386 + t360 * t387 + t361 * t381 - t363 * t379
-        + 0.5 * t420 + 0.5 * t421 + 0.5 * t422 + 0.5 * t428 - 0.5 * t429 + 0.5 * t440
-        - 0.5 * t441 + 0.5 * t446 - 0.5 * t447;
-    let t458 = t358 * t385 + t359 * t387 + t360 * t388 + t362 * t379 - t361 * t380
-        + 0.5 * t423 + 0.5 * t424 + 0.5 * t425 + 0.5 * t430 - 0.5 * t431 + 0.5 * t442
-        - 0.5 * t443 + 0.5 * t448 - 0.5 * t449;
-    let t459 = p.m7 * t361 - t360 * t380 + t359 * t381 - 0.5 * t432 + 0.5 * t433
-        + 0.5 * t450 - 0.5 * t451;
-    let t460 = p.m7 * t362 - t358 * t381 + t360 * t379 - 0.5 * t434 + 0.5 * t435
-        + 0.5 * t452 - 0.5 * t453;
-    let t461 = p.m7 * t363 - t359 * t379 + t358 * t380 - 0.5 * t436 + 0.5 * t437
-        + 0.5 * t454 - 0.5 * t455;
-    let t462 = 0.5 * t417 + 0.5 * t418 + 0.5 * t419 + 0.5 * t426 - 0.5 * t427
-        - 0.5 * t438 + 0.5 * t439 - 0.5 * t444 + 0.5 * t445;
-    let t463 = 0.5 * t420 + 0.5 * t421 + 0.5 * t422 + 0.5 * t428 - 0.5 * t429
-        - 0.5 * t440 + 0.5 * t441 - 0.5 * t446 + 0.5 * t447;
-    let t464 = 0.5 * t423 + 0.5 * t424 + 0.5 * t425 + 0.5 * t430 - 0.5 * t431
-        - 0.5 * t442 + 0.5 * t443 - 0.5 * t448 + 0.5 * t449;
-    let t465 = 0.5 * t433 - 0.5 * t432 - 0.5 * t450 + 0.5 * t451;
-    let t466 = 0.5 * t435 - 0.5 * t434 - 0.5 * t452 + 0.5 * t453;
-    let t467 = 0.5 * t437 - 0.5 * t436 - 0.5 * t454 + 0.5 * t455;
+    let t9_f = fma(t363, t380, fma(t360, t385, fma(t359, t384, t358 * t383)));
+    let t10_f = fma(0.5, t418, fma(0.5, t417, fma(-t362, t381, t9_f)));
+    let t11_f = fma(-0.5, t427, fma(0.5, t426, fma(0.5, t419, t10_f)));
+    let t12_f = fma(0.5, t444, fma(-0.5, t439, fma(0.5, t438, t11_f)));
+    let t456 = fma(-0.5, t445, t12_f);
+    let t13_f = fma(t361, t381, fma(t360, t387, fma(t359, t386, t358 * t384)));
+    let t14_f = fma(0.5, t421, fma(0.5, t420, fma(-t363, t379, t13_f)));
+    let t15_f = fma(-0.5, t429, fma(0.5, t428, fma(0.5, t422, t14_f)));
+    let t16_f = fma(0.5, t446, fma(-0.5, t441, fma(0.5, t440, t15_f)));
+    let t457 = fma(-0.5, t447, t16_f);
+    let t17_f = fma(t362, t379, fma(t360, t388, fma(t359, t387, t358 * t385)));
+    let t18_f = fma(0.5, t424, fma(0.5, t423, fma(-t361, t380, t17_f)));
+    let t19_f = fma(-0.5, t431, fma(0.5, t430, fma(0.5, t425, t18_f)));
+    let t20_f = fma(0.5, t448, fma(-0.5, t443, fma(0.5, t442, t19_f)));
+    let t458 = fma(-0.5, t449, t20_f);
+    let t21_f = fma(-0.5, t432, fma(t359, t381, fma(-t360, t380, p.m7 * t361)));
+    let t459 = fma(-0.5, t451, fma(0.5, t450, fma(0.5, t433, t21_f)));
+    let t22_f = fma(-0.5, t434, fma(t360, t379, fma(-t358, t381, p.m7 * t362)));
+    let t460 = fma(-0.5, t453, fma(0.5, t452, fma(0.5, t435, t22_f)));
+    let t23_f = fma(-0.5, t436, fma(t358, t380, fma(-t359, t379, p.m7 * t363)));
+    let t461 = fma(-0.5, t455, fma(0.5, t454, fma(0.5, t437, t23_f)));
+    let t24_f = fma(0.5, t426, fma(0.5, t419, fma(0.5, t418, 0.5 * t417)));
+    let t25_f = fma(0.5, t439, fma(-0.5, t438, fma(-0.5, t427, t24_f)));
+    let t462 = fma(0.5, t445, fma(-0.5, t444, t25_f));
+    let t26_f = fma(0.5, t428, fma(0.5, t422, fma(0.5, t421, 0.5 * t420)));
+    let t27_f = fma(0.5, t441, fma(-0.5, t440, fma(-0.5, t429, t26_f)));
+    let t463 = fma(0.5, t447, fma(-0.5, t446, t27_f));
+    let t28_f = fma(0.5, t430, fma(0.5, t425, fma(0.5, t424, 0.5 * t423)));
+    let t29_f = fma(0.5, t443, fma(-0.5, t442, fma(-0.5, t431, t28_f)));
+    let t464 = fma(0.5, t449, fma(-0.5, t448, t29_f));
+    let t465 = fma(0.5, t451, fma(-0.5, t450, fma(-0.5, t432, 0.5 * t433)));
+    let t466 = fma(0.5, t453, fma(-0.5, t452, fma(-0.5, t434, 0.5 * t435)));
+    let t467 = fma(0.5, t455, fma(-0.5, t454, fma(-0.5, t436, 0.5 * t437)));
     let t468 = p.m6 + p.m7;
     let t469 = t329 + t379;
     let t470 = t330 + t380;
@@ -5096,30 +6225,36 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t478 = t345 + t395;
     let t479 = t346 + t396;
     let t480 = t347 + t397;
-    let t481 = (2.0 * t342 - 2.0 * t343 + 2.0 * t348 - 2.0 * t314 * t345) + t399;
-    let t482 = (t304 * t323 - t302 * t325 + t303 * t327 - t304 * t326 - t315 * t345
-        - t314 * t346) + t400;
-    let t483 = (t302 * t324 - t303 * t323 + t303 * t328 - t304 * t327 - t316 * t345
-        - t314 * t347) + t401;
-    let t484 = (2.0 * t343 - 2.0 * t344 + 2.0 * t348 - 2.0 * t315 * t346) + t402;
-    let t485 = (t302 * t326 - t303 * t324 + t304 * t325 - t302 * t328 - t316 * t346
-        - t315 * t347) + t403;
-    let t486 = (2.0 * t344 - 2.0 * t342 + 2.0 * t348 - 2.0 * t316 * t347) + t404;
-    let t487 = (t302 * t333 + t303 * t334 + t304 * t335 + t307 * t330 - t306 * t331)
-        + t405;
-    let t488 = (t302 * t334 + t303 * t336 + t304 * t337 + t305 * t331 - t307 * t329)
-        + t406;
-    let t489 = (t302 * t335 + t303 * t337 + t304 * t338 + t306 * t329 - t305 * t330)
-        + t407;
-    let t490 = (p.m6 * t305 - t304 * t330 + t303 * t331) + t408;
-    let t491 = (p.m6 * t306 - t302 * t331 + t304 * t329) + t409;
-    let t492 = (p.m6 * t307 - t303 * t329 + t302 * t330) + t410;
-    let t493 = t59 * t472 + t62 * t473 + t65 * t474 + t301 * t470 - t300 * t471;
-    let t494 = t59 * t473 + t62 * t475 + t65 * t476 + t299 * t471 - t301 * t469;
-    let t495 = t59 * t474 + t62 * t476 + t65 * t477 + t300 * t469 - t299 * t470;
-    let t496 = t299 * t468 - t65 * t470 + t62 * t471;
-    let t497 = t300 * t468 - t59 * t471 + t65 * t469;
-    let t498 = t301 * t468 - t62 * t469 + t59 * t470;
+    let t481 = fma(-2.0 * t314, t345, fma(2.0, t348, fma(-2.0, t343, 2.0 * t342)))
+        + t399;
+    let t30_f = fma(-t304, t326, fma(t303, t327, fma(-t302, t325, t304 * t323)));
+    let t482 = fma(-t314, t346, fma(-t315, t345, t30_f)) + t400;
+    let t31_f = fma(-t304, t327, fma(t303, t328, fma(-t303, t323, t302 * t324)));
+    let t483 = fma(-t314, t347, fma(-t316, t345, t31_f)) + t401;
+    let t484 = fma(-2.0 * t315, t346, fma(2.0, t348, fma(-2.0, t344, 2.0 * t343)))
+        + t402;
+    let t32_f = fma(-t302, t328, fma(t304, t325, fma(-t303, t324, t302 * t326)));
+    let t485 = fma(-t315, t347, fma(-t316, t346, t32_f)) + t403;
+    let t486 = fma(-2.0 * t316, t347, fma(2.0, t348, fma(-2.0, t342, 2.0 * t344)))
+        + t404;
+    let t33_f = fma(t307, t330, fma(t304, t335, fma(t303, t334, t302 * t333)));
+    let t487 = fma(-t306, t331, t33_f) + t405;
+    let t34_f = fma(t305, t331, fma(t304, t337, fma(t303, t336, t302 * t334)));
+    let t488 = fma(-t307, t329, t34_f) + t406;
+    let t35_f = fma(t306, t329, fma(t304, t338, fma(t303, t337, t302 * t335)));
+    let t489 = fma(-t305, t330, t35_f) + t407;
+    let t490 = fma(t303, t331, fma(-t304, t330, p.m6 * t305)) + t408;
+    let t491 = fma(t304, t329, fma(-t302, t331, p.m6 * t306)) + t409;
+    let t492 = fma(t302, t330, fma(-t303, t329, p.m6 * t307)) + t410;
+    let t36_f = fma(t301, t470, fma(t65, t474, fma(t62, t473, t59 * t472)));
+    let t493 = fma(-t300, t471, t36_f);
+    let t37_f = fma(t299, t471, fma(t65, t476, fma(t62, t475, t59 * t473)));
+    let t494 = fma(-t301, t469, t37_f);
+    let t38_f = fma(t300, t469, fma(t65, t477, fma(t62, t476, t59 * t474)));
+    let t495 = fma(-t299, t470, t38_f);
+    let t496 = fma(t62, t471, fma(-t65, t470, t299 * t468));
+    let t497 = fma(t65, t469, fma(-t59, t471, t300 * t468));
+    let t498 = fma(t59, t470, fma(-t62, t469, t301 * t468));
     let t499 = t59 * t481;
     let t500 = t62 * t482;
     let t501 = t65 * t483;
@@ -5159,30 +6294,39 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t535 = t59 * t492;
     let t536 = t59 * t491;
     let t537 = t62 * t490;
-    let t538 = t308 * t472 + t309 * t473 + t310 * t474 + t313 * t470 - t312 * t471
-        + 0.5 * t499 + 0.5 * t500 + 0.5 * t501 + 0.5 * t508 - 0.5 * t509 + 0.5 * t520
-        - 0.5 * t521 + 0.5 * t526 - 0.5 * t527;
-    let t539 = t308 * t473 + t309 * t475 + t310 * t476 + t311 * t471 - t313 * t469
-        + 0.5 * t502 + 0.5 * t503 + 0.5 * t504 + 0.5 * t510 - 0.5 * t511 + 0.5 * t522
-        - 0.5 * t523 + 0.5 * t528 - 0.5 * t529;
-    let t540 = t308 * t474 + t309 * t476 + t310 * t477 + t312 * t469 - t311 * t470
-        + 0.5 * t505 + 0.5 * t506 + 0.5 * t507 + 0.5 * t512 - 0.5 * t513 + 0.5 * t524
-        - 0.5 * t525 + 0.5 * t530 - 0.5 * t531;
-    let t541 = t311 * t468 - t310 * t470 + t309 * t471 - 0.5 * t514 + 0.5 * t515
-        + 0.5 * t532 - 0.5 * t533;
-    let t542 = t312 * t468 - t308 * t471 + t310 * t469 - 0.5 * t516 + 0.5 * t517
-        + 0.5 * t534 - 0.5 * t535;
-    let t543 = t313 * t468 - t309 * t469 + t308 * t470 - 0.5 * t518 + 0.5 * t519
-        + 0.5 * t536 - 0.5 * t537;
-    let t544 = 0.5 * t499 + 0.5 * t500 + 0.5 * t501 + 0.5 * t508 - 0.5 * t509
-        - 0.5 * t520 + 0.5 * t521 - 0.5 * t526 + 0.5 * t527;
-    let t545 = 0.5 * t502 + 0.5 * t503 + 0.5 * t504 + 0.5 * t510 - 0.5 * t511
-        - 0.5 * t522 + 0.5 * t523 - 0.5 * t528 + 0.5 * t529;
-    let t546 = 0.5 * t505 + 0.5 * t506 + 0.5 * t507 + 0.5 * t512 - 0.5 * t513
-        - 0.5 * t524 + 0.5 * t525 - 0.5 * t530 + 0.5 * t531;
-    let t547 = 0.5 * t515 - 0.5 * t514 - 0.5 * t532 + 0.5 * t533;
-    let t548 = 0.5 * t517 - 0.5 * t516 - 0.5 * t534 + 0.5 * t535;
-    let t549 = 0.5 * t519 - 0.5 * t518 - 0.5 * t536 + 0.5 * t537;
+    let t39_f = fma(t313, t470, fma(t310, t474, fma(t309, t473, t308 * t472)));
+    let t40_f = fma(0.5, t500, fma(0.5, t499, fma(-t312, t471, t39_f)));
+    let t41_f = fma(-0.5, t509, fma(0.5, t508, fma(0.5, t501, t40_f)));
+    let t42_f = fma(0.5, t526, fma(-0.5, t521, fma(0.5, t520, t41_f)));
+    let t538 = fma(-0.5, t527, t42_f);
+    let t43_f = fma(t311, t471, fma(t310, t476, fma(t309, t475, t308 * t473)));
+    let t44_f = fma(0.5, t503, fma(0.5, t502, fma(-t313, t469, t43_f)));
+    let t45_f = fma(-0.5, t511, fma(0.5, t510, fma(0.5, t504, t44_f)));
+    let t46_f = fma(0.5, t528, fma(-0.5, t523, fma(0.5, t522, t45_f)));
+    let t539 = fma(-0.5, t529, t46_f);
+    let t47_f = fma(t312, t469, fma(t310, t477, fma(t309, t476, t308 * t474)));
+    let t48_f = fma(0.5, t506, fma(0.5, t505, fma(-t311, t470, t47_f)));
+    let t49_f = fma(-0.5, t513, fma(0.5, t512, fma(0.5, t507, t48_f)));
+    let t50_f = fma(0.5, t530, fma(-0.5, t525, fma(0.5, t524, t49_f)));
+    let t540 = fma(-0.5, t531, t50_f);
+    let t51_f = fma(-0.5, t514, fma(t309, t471, fma(-t310, t470, t311 * t468)));
+    let t541 = fma(-0.5, t533, fma(0.5, t532, fma(0.5, t515, t51_f)));
+    let t52_f = fma(-0.5, t516, fma(t310, t469, fma(-t308, t471, t312 * t468)));
+    let t542 = fma(-0.5, t535, fma(0.5, t534, fma(0.5, t517, t52_f)));
+    let t53_f = fma(-0.5, t518, fma(t308, t470, fma(-t309, t469, t313 * t468)));
+    let t543 = fma(-0.5, t537, fma(0.5, t536, fma(0.5, t519, t53_f)));
+    let t54_f = fma(0.5, t508, fma(0.5, t501, fma(0.5, t500, 0.5 * t499)));
+    let t55_f = fma(0.5, t521, fma(-0.5, t520, fma(-0.5, t509, t54_f)));
+    let t544 = fma(0.5, t527, fma(-0.5, t526, t55_f));
+    let t56_f = fma(0.5, t510, fma(0.5, t504, fma(0.5, t503, 0.5 * t502)));
+    let t57_f = fma(0.5, t523, fma(-0.5, t522, fma(-0.5, t511, t56_f)));
+    let t545 = fma(0.5, t529, fma(-0.5, t528, t57_f));
+    let t58_f = fma(0.5, t512, fma(0.5, t507, fma(0.5, t506, 0.5 * t505)));
+    let t59_f = fma(0.5, t525, fma(-0.5, t524, fma(-0.5, t513, t58_f)));
+    let t546 = fma(0.5, t531, fma(-0.5, t530, t59_f));
+    let t547 = fma(0.5, t533, fma(-0.5, t532, fma(-0.5, t514, 0.5 * t515)));
+    let t548 = fma(0.5, t535, fma(-0.5, t534, fma(-0.5, t516, 0.5 * t517)));
+    let t549 = fma(0.5, t537, fma(-0.5, t536, fma(-0.5, t518, 0.5 * t519)));
     let t550 = p.m5 + t468;
     let t551 = t279 + t469;
     let t552 = t280 + t470;
@@ -5196,30 +6340,36 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t560 = t295 + t478;
     let t561 = t296 + t479;
     let t562 = t297 + t480;
-    let t563 = (2.0 * t292 - 2.0 * t293 + 2.0 * t298 - 2.0 * t264 * t295) + t481;
-    let t564 = (t254 * t273 - t252 * t275 + t253 * t277 - t254 * t276 - t265 * t295
-        - t264 * t296) + t482;
-    let t565 = (t252 * t274 - t253 * t273 + t253 * t278 - t254 * t277 - t266 * t295
-        - t264 * t297) + t483;
-    let t566 = (2.0 * t293 - 2.0 * t294 + 2.0 * t298 - 2.0 * t265 * t296) + t484;
-    let t567 = (t252 * t276 - t253 * t274 + t254 * t275 - t252 * t278 - t266 * t296
-        - t265 * t297) + t485;
-    let t568 = (2.0 * t294 - 2.0 * t292 + 2.0 * t298 - 2.0 * t266 * t297) + t486;
-    let t569 = (t252 * t283 + t253 * t284 + t254 * t285 + t257 * t280 - t256 * t281)
-        + t487;
-    let t570 = (t252 * t284 + t253 * t286 + t254 * t287 + t255 * t281 - t257 * t279)
-        + t488;
-    let t571 = (t252 * t285 + t253 * t287 + t254 * t288 + t256 * t279 - t255 * t280)
-        + t489;
-    let t572 = (p.m5 * t255 - t254 * t280 + t253 * t281) + t490;
-    let t573 = (p.m5 * t256 - t252 * t281 + t254 * t279) + t491;
-    let t574 = (p.m5 * t257 - t253 * t279 + t252 * t280) + t492;
-    let t575 = t37 * t554 + t41 * t555 + t45 * t556 + t251 * t552 - t250 * t553;
-    let t576 = t37 * t555 + t41 * t557 + t45 * t558 + t249 * t553 - t251 * t551;
-    let t577 = t37 * t556 + t41 * t558 + t45 * t559 + t250 * t551 - t249 * t552;
-    let t578 = t249 * t550 - t45 * t552 + t41 * t553;
-    let t579 = t250 * t550 - t37 * t553 + t45 * t551;
-    let t580 = t251 * t550 - t41 * t551 + t37 * t552;
+    let t563 = fma(-2.0 * t264, t295, fma(2.0, t298, fma(-2.0, t293, 2.0 * t292)))
+        + t481;
+    let t60_f = fma(-t254, t276, fma(t253, t277, fma(-t252, t275, t254 * t273)));
+    let t564 = fma(-t264, t296, fma(-t265, t295, t60_f)) + t482;
+    let t61_f = fma(-t254, t277, fma(t253, t278, fma(-t253, t273, t252 * t274)));
+    let t565 = fma(-t264, t297, fma(-t266, t295, t61_f)) + t483;
+    let t566 = fma(-2.0 * t265, t296, fma(2.0, t298, fma(-2.0, t294, 2.0 * t293)))
+        + t484;
+    let t62_f = fma(-t252, t278, fma(t254, t275, fma(-t253, t274, t252 * t276)));
+    let t567 = fma(-t265, t297, fma(-t266, t296, t62_f)) + t485;
+    let t568 = fma(-2.0 * t266, t297, fma(2.0, t298, fma(-2.0, t292, 2.0 * t294)))
+        + t486;
+    let t63_f = fma(t257, t280, fma(t254, t285, fma(t253, t284, t252 * t283)));
+    let t569 = fma(-t256, t281, t63_f) + t487;
+    let t64_f = fma(t255, t281, fma(t254, t287, fma(t253, t286, t252 * t284)));
+    let t570 = fma(-t257, t279, t64_f) + t488;
+    let t65_f = fma(t256, t279, fma(t254, t288, fma(t253, t287, t252 * t285)));
+    let t571 = fma(-t255, t280, t65_f) + t489;
+    let t572 = fma(t253, t281, fma(-t254, t280, p.m5 * t255)) + t490;
+    let t573 = fma(t254, t279, fma(-t252, t281, p.m5 * t256)) + t491;
+    let t574 = fma(t252, t280, fma(-t253, t279, p.m5 * t257)) + t492;
+    let t66_f = fma(t251, t552, fma(t45, t556, fma(t41, t555, t37 * t554)));
+    let t575 = fma(-t250, t553, t66_f);
+    let t67_f = fma(t249, t553, fma(t45, t558, fma(t41, t557, t37 * t555)));
+    let t576 = fma(-t251, t551, t67_f);
+    let t68_f = fma(t250, t551, fma(t45, t559, fma(t41, t558, t37 * t556)));
+    let t577 = fma(-t249, t552, t68_f);
+    let t578 = fma(t41, t553, fma(-t45, t552, t249 * t550));
+    let t579 = fma(t45, t551, fma(-t37, t553, t250 * t550));
+    let t580 = fma(t37, t552, fma(-t41, t551, t251 * t550));
     let t581 = t37 * t563;
     let t582 = t41 * t564;
     let t583 = t45 * t565;
@@ -5259,30 +6409,39 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t617 = t37 * t574;
     let t618 = t37 * t573;
     let t619 = t41 * t572;
-    let t620 = t258 * t554 + t259 * t555 + t260 * t556 + t263 * t552 - t262 * t553
-        + 0.5 * t581 + 0.5 * t582 + 0.5 * t583 + 0.5 * t590 - 0.5 * t591 + 0.5 * t602
-        - 0.5 * t603 + 0.5 * t608 - 0.5 * t609;
-    let t621 = t258 * t555 + t259 * t557 + t260 * t558 + t261 * t553 - t263 * t551
-        + 0.5 * t584 + 0.5 * t585 + 0.5 * t586 + 0.5 * t592 - 0.5 * t593 + 0.5 * t604
-        - 0.5 * t605 + 0.5 * t610 - 0.5 * t611;
-    let t622 = t258 * t556 + t259 * t558 + t260 * t559 + t262 * t551 - t261 * t552
-        + 0.5 * t587 + 0.5 * t588 + 0.5 * t589 + 0.5 * t594 - 0.5 * t595 + 0.5 * t606
-        - 0.5 * t607 + 0.5 * t612 - 0.5 * t613;
-    let t623 = t261 * t550 - t260 * t552 + t259 * t553 - 0.5 * t596 + 0.5 * t597
-        + 0.5 * t614 - 0.5 * t615;
-    let t624 = t262 * t550 - t258 * t553 + t260 * t551 - 0.5 * t598 + 0.5 * t599
-        + 0.5 * t616 - 0.5 * t617;
-    let t625 = t263 * t550 - t259 * t551 + t258 * t552 - 0.5 * t600 + 0.5 * t601
-        + 0.5 * t618 - 0.5 * t619;
-    let t626 = 0.5 * t581 + 0.5 * t582 + 0.5 * t583 + 0.5 * t590 - 0.5 * t591
-        - 0.5 * t602 + 0.5 * t603 - 0.5 * t608 + 0.5 * t609;
-    let t627 = 0.5 * t584 + 0.5 * t585 + 0.5 * t586 + 0.5 * t592 - 0.5 * t593
-        - 0.5 * t604 + 0.5 * t605 - 0.5 * t610 + 0.5 * t611;
-    let t628 = 0.5 * t587 + 0.5 * t588 + 0.5 * t589 + 0.5 * t594 - 0.5 * t595
-        - 0.5 * t606 + 0.5 * t607 - 0.5 * t612 + 0.5 * t613;
-    let t629 = 0.5 * t597 - 0.5 * t596 - 0.5 * t614 + 0.5 * t615;
-    let t630 = 0.5 * t599 - 0.5 * t598 - 0.5 * t616 + 0.5 * t617;
-    let t631 = 0.5 * t601 - 0.5 * t600 - 0.5 * t618 + 0.5 * t619;
+    let t69_f = fma(t263, t552, fma(t260, t556, fma(t259, t555, t258 * t554)));
+    let t70_f = fma(0.5, t582, fma(0.5, t581, fma(-t262, t553, t69_f)));
+    let t71_f = fma(-0.5, t591, fma(0.5, t590, fma(0.5, t583, t70_f)));
+    let t72_f = fma(0.5, t608, fma(-0.5, t603, fma(0.5, t602, t71_f)));
+    let t620 = fma(-0.5, t609, t72_f);
+    let t73_f = fma(t261, t553, fma(t260, t558, fma(t259, t557, t258 * t555)));
+    let t74_f = fma(0.5, t585, fma(0.5, t584, fma(-t263, t551, t73_f)));
+    let t75_f = fma(-0.5, t593, fma(0.5, t592, fma(0.5, t586, t74_f)));
+    let t76_f = fma(0.5, t610, fma(-0.5, t605, fma(0.5, t604, t75_f)));
+    let t621 = fma(-0.5, t611, t76_f);
+    let t77_f = fma(t262, t551, fma(t260, t559, fma(t259, t558, t258 * t556)));
+    let t78_f = fma(0.5, t588, fma(0.5, t587, fma(-t261, t552, t77_f)));
+    let t79_f = fma(-0.5, t595, fma(0.5, t594, fma(0.5, t589, t78_f)));
+    let t80_f = fma(0.5, t612, fma(-0.5, t607, fma(0.5, t606, t79_f)));
+    let t622 = fma(-0.5, t613, t80_f);
+    let t81_f = fma(-0.5, t596, fma(t259, t553, fma(-t260, t552, t261 * t550)));
+    let t623 = fma(-0.5, t615, fma(0.5, t614, fma(0.5, t597, t81_f)));
+    let t82_f = fma(-0.5, t598, fma(t260, t551, fma(-t258, t553, t262 * t550)));
+    let t624 = fma(-0.5, t617, fma(0.5, t616, fma(0.5, t599, t82_f)));
+    let t83_f = fma(-0.5, t600, fma(t258, t552, fma(-t259, t551, t263 * t550)));
+    let t625 = fma(-0.5, t619, fma(0.5, t618, fma(0.5, t601, t83_f)));
+    let t84_f = fma(0.5, t590, fma(0.5, t583, fma(0.5, t582, 0.5 * t581)));
+    let t85_f = fma(0.5, t603, fma(-0.5, t602, fma(-0.5, t591, t84_f)));
+    let t626 = fma(0.5, t609, fma(-0.5, t608, t85_f));
+    let t86_f = fma(0.5, t592, fma(0.5, t586, fma(0.5, t585, 0.5 * t584)));
+    let t87_f = fma(0.5, t605, fma(-0.5, t604, fma(-0.5, t593, t86_f)));
+    let t627 = fma(0.5, t611, fma(-0.5, t610, t87_f));
+    let t88_f = fma(0.5, t594, fma(0.5, t589, fma(0.5, t588, 0.5 * t587)));
+    let t89_f = fma(0.5, t607, fma(-0.5, t606, fma(-0.5, t595, t88_f)));
+    let t628 = fma(0.5, t613, fma(-0.5, t612, t89_f));
+    let t629 = fma(0.5, t615, fma(-0.5, t614, fma(-0.5, t596, 0.5 * t597)));
+    let t630 = fma(0.5, t617, fma(-0.5, t616, fma(-0.5, t598, 0.5 * t599)));
+    let t631 = fma(0.5, t619, fma(-0.5, t618, fma(-0.5, t600, 0.5 * t601)));
     let t632 = p.m4 + t550;
     let t633 = t229 + t551;
     let t634 = t230 + t552;
@@ -5296,30 +6455,36 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t642 = t245 + t560;
     let t643 = t246 + t561;
     let t644 = t247 + t562;
-    let t645 = (2.0 * t242 - 2.0 * t243 + 2.0 * t248 - 2.0 * t214 * t245) + t563;
-    let t646 = (t204 * t223 - t202 * t225 + t203 * t227 - t204 * t226 - t215 * t245
-        - t214 * t246) + t564;
-    let t647 = (t202 * t224 - t203 * t223 + t203 * t228 - t204 * t227 - t216 * t245
-        - t214 * t247) + t565;
-    let t648 = (2.0 * t243 - 2.0 * t244 + 2.0 * t248 - 2.0 * t215 * t246) + t566;
-    let t649 = (t202 * t226 - t203 * t224 + t204 * t225 - t202 * t228 - t216 * t246
-        - t215 * t247) + t567;
-    let t650 = (2.0 * t244 - 2.0 * t242 + 2.0 * t248 - 2.0 * t216 * t247) + t568;
-    let t651 = (t202 * t233 + t203 * t234 + t204 * t235 + t207 * t230 - t206 * t231)
-        + t569;
-    let t652 = (t202 * t234 + t203 * t236 + t204 * t237 + t205 * t231 - t207 * t229)
-        + t570;
-    let t653 = (t202 * t235 + t203 * t237 + t204 * t238 + t206 * t229 - t205 * t230)
-        + t571;
-    let t654 = (p.m4 * t205 - t204 * t230 + t203 * t231) + t572;
-    let t655 = (p.m4 * t206 - t202 * t231 + t204 * t229) + t573;
-    let t656 = (p.m4 * t207 - t203 * t229 + t202 * t230) + t574;
-    let t657 = t38 * t636 + t42 * t637 + t46 * t638 + t201 * t634 - t200 * t635;
-    let t658 = t38 * t637 + t42 * t639 + t46 * t640 + t199 * t635 - t201 * t633;
-    let t659 = t38 * t638 + t42 * t640 + t46 * t641 + t200 * t633 - t199 * t634;
-    let t660 = t199 * t632 - t46 * t634 + t42 * t635;
-    let t661 = t200 * t632 - t38 * t635 + t46 * t633;
-    let t662 = t201 * t632 - t42 * t633 + t38 * t634;
+    let t645 = fma(-2.0 * t214, t245, fma(2.0, t248, fma(-2.0, t243, 2.0 * t242)))
+        + t563;
+    let t90_f = fma(-t204, t226, fma(t203, t227, fma(-t202, t225, t204 * t223)));
+    let t646 = fma(-t214, t246, fma(-t215, t245, t90_f)) + t564;
+    let t91_f = fma(-t204, t227, fma(t203, t228, fma(-t203, t223, t202 * t224)));
+    let t647 = fma(-t214, t247, fma(-t216, t245, t91_f)) + t565;
+    let t648 = fma(-2.0 * t215, t246, fma(2.0, t248, fma(-2.0, t244, 2.0 * t243)))
+        + t566;
+    let t92_f = fma(-t202, t228, fma(t204, t225, fma(-t203, t224, t202 * t226)));
+    let t649 = fma(-t215, t247, fma(-t216, t246, t92_f)) + t567;
+    let t650 = fma(-2.0 * t216, t247, fma(2.0, t248, fma(-2.0, t242, 2.0 * t244)))
+        + t568;
+    let t93_f = fma(t207, t230, fma(t204, t235, fma(t203, t234, t202 * t233)));
+    let t651 = fma(-t206, t231, t93_f) + t569;
+    let t94_f = fma(t205, t231, fma(t204, t237, fma(t203, t236, t202 * t234)));
+    let t652 = fma(-t207, t229, t94_f) + t570;
+    let t95_f = fma(t206, t229, fma(t204, t238, fma(t203, t237, t202 * t235)));
+    let t653 = fma(-t205, t230, t95_f) + t571;
+    let t654 = fma(t203, t231, fma(-t204, t230, p.m4 * t205)) + t572;
+    let t655 = fma(t204, t229, fma(-t202, t231, p.m4 * t206)) + t573;
+    let t656 = fma(t202, t230, fma(-t203, t229, p.m4 * t207)) + t574;
+    let t96_f = fma(t201, t634, fma(t46, t638, fma(t42, t637, t38 * t636)));
+    let t657 = fma(-t200, t635, t96_f);
+    let t97_f = fma(t199, t635, fma(t46, t640, fma(t42, t639, t38 * t637)));
+    let t658 = fma(-t201, t633, t97_f);
+    let t98_f = fma(t200, t633, fma(t46, t641, fma(t42, t640, t38 * t638)));
+    let t659 = fma(-t199, t634, t98_f);
+    let t660 = fma(t42, t635, fma(-t46, t634, t199 * t632));
+    let t661 = fma(t46, t633, fma(-t38, t635, t200 * t632));
+    let t662 = fma(t38, t634, fma(-t42, t633, t201 * t632));
     let t663 = t38 * t645;
     let t664 = t42 * t646;
     let t665 = t46 * t647;
@@ -5359,28 +6524,37 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t699 = t38 * t656;
     let t700 = t38 * t655;
     let t701 = t42 * t654;
-    let t702 = t208 * t636 + t209 * t637 + t210 * t638 + t213 * t634 - t212 * t635
-        + 0.5 * t663 + 0.5 * t664 + 0.5 * t665 + 0.5 * t672 - 0.5 * t673 + 0.5 * t684
-        - 0.5 * t685 + 0.5 * t690 - 0.5 * t691;
-    let t703 = t208 * t637 + t209 * t639 + t210 * t640 + t211 * t635 - t213 * t633
-        + 0.5 * t666 + 0.5 * t667 + 0.5 * t668 + 0.5 * t674 - 0.5 * t675 + 0.5 * t686
-        - 0.5 * t687 + 0.5 * t692 - 0.5 * t693;
-    let t704 = t208 * t638 + t209 * t640 + t210 * t641 + t212 * t633 - t211 * t634
-        + 0.5 * t669 + 0.5 * t670 + 0.5 * t671 + 0.5 * t676 - 0.5 * t677 + 0.5 * t688
-        - 0.5 * t689 + 0.5 * t694 - 0.5 * t695;
-    let t705 = t211 * t632 - t210 * t634 + t209 * t635 - 0.5 * t678 + 0.5 * t679
-        + 0.5 * t696 - 0.5 * t697;
-    let t706 = t212 * t632 - t208 * t635 + t210 * t633 - 0.5 * t680 + 0.5 * t681
-        + 0.5 * t698 - 0.5 * t699;
-    let t707 = 0.5 * t663 + 0.5 * t664 + 0.5 * t665 + 0.5 * t672 - 0.5 * t673
-        - 0.5 * t684 + 0.5 * t685 - 0.5 * t690 + 0.5 * t691;
-    let t708 = 0.5 * t666 + 0.5 * t667 + 0.5 * t668 + 0.5 * t674 - 0.5 * t675
-        - 0.5 * t686 + 0.5 * t687 - 0.5 * t692 + 0.5 * t693;
-    let t709 = 0.5 * t669 + 0.5 * t670 + 0.5 * t671 + 0.5 * t676 - 0.5 * t677
-        - 0.5 * t688 + 0.5 * t689 - 0.5 * t694 + 0.5 * t695;
-    let t710 = 0.5 * t679 - 0.5 * t678 - 0.5 * t696 + 0.5 * t697;
-    let t711 = 0.5 * t681 - 0.5 * t680 - 0.5 * t698 + 0.5 * t699;
-    let t712 = 0.5 * t683 - 0.5 * t682 - 0.5 * t700 + 0.5 * t701;
+    let t99_f = fma(t213, t634, fma(t210, t638, fma(t209, t637, t208 * t636)));
+    let t100_f = fma(0.5, t664, fma(0.5, t663, fma(-t212, t635, t99_f)));
+    let t101_f = fma(-0.5, t673, fma(0.5, t672, fma(0.5, t665, t100_f)));
+    let t102_f = fma(0.5, t690, fma(-0.5, t685, fma(0.5, t684, t101_f)));
+    let t702 = fma(-0.5, t691, t102_f);
+    let t103_f = fma(t211, t635, fma(t210, t640, fma(t209, t639, t208 * t637)));
+    let t104_f = fma(0.5, t667, fma(0.5, t666, fma(-t213, t633, t103_f)));
+    let t105_f = fma(-0.5, t675, fma(0.5, t674, fma(0.5, t668, t104_f)));
+    let t106_f = fma(0.5, t692, fma(-0.5, t687, fma(0.5, t686, t105_f)));
+    let t703 = fma(-0.5, t693, t106_f);
+    let t107_f = fma(t212, t633, fma(t210, t641, fma(t209, t640, t208 * t638)));
+    let t108_f = fma(0.5, t670, fma(0.5, t669, fma(-t211, t634, t107_f)));
+    let t109_f = fma(-0.5, t677, fma(0.5, t676, fma(0.5, t671, t108_f)));
+    let t110_f = fma(0.5, t694, fma(-0.5, t689, fma(0.5, t688, t109_f)));
+    let t704 = fma(-0.5, t695, t110_f);
+    let t111_f = fma(-0.5, t678, fma(t209, t635, fma(-t210, t634, t211 * t632)));
+    let t705 = fma(-0.5, t697, fma(0.5, t696, fma(0.5, t679, t111_f)));
+    let t112_f = fma(-0.5, t680, fma(t210, t633, fma(-t208, t635, t212 * t632)));
+    let t706 = fma(-0.5, t699, fma(0.5, t698, fma(0.5, t681, t112_f)));
+    let t113_f = fma(0.5, t672, fma(0.5, t665, fma(0.5, t664, 0.5 * t663)));
+    let t114_f = fma(0.5, t685, fma(-0.5, t684, fma(-0.5, t673, t113_f)));
+    let t707 = fma(0.5, t691, fma(-0.5, t690, t114_f));
+    let t115_f = fma(0.5, t674, fma(0.5, t668, fma(0.5, t667, 0.5 * t666)));
+    let t116_f = fma(0.5, t687, fma(-0.5, t686, fma(-0.5, t675, t115_f)));
+    let t708 = fma(0.5, t693, fma(-0.5, t692, t116_f));
+    let t117_f = fma(0.5, t676, fma(0.5, t671, fma(0.5, t670, 0.5 * t669)));
+    let t118_f = fma(0.5, t689, fma(-0.5, t688, fma(-0.5, t677, t117_f)));
+    let t709 = fma(0.5, t695, fma(-0.5, t694, t118_f));
+    let t710 = fma(0.5, t697, fma(-0.5, t696, fma(-0.5, t678, 0.5 * t679)));
+    let t711 = fma(0.5, t699, fma(-0.5, t698, fma(-0.5, t680, 0.5 * t681)));
+    let t712 = fma(0.5, t701, fma(-0.5, t700, fma(-0.5, t682, 0.5 * t683)));
     let t713 = p.m3 + t632;
     let t714 = t179 + t633;
     let t715 = t180 + t634;
@@ -5394,30 +6568,36 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t723 = t195 + t642;
     let t724 = t196 + t643;
     let t725 = t197 + t644;
-    let t726 = (2.0 * t192 - 2.0 * t193 + 2.0 * t198 - 2.0 * t164 * t195) + t645;
-    let t727 = (t154 * t173 - t152 * t175 + t153 * t177 - t154 * t176 - t165 * t195
-        - t164 * t196) + t646;
-    let t728 = (t152 * t174 - t153 * t173 + t153 * t178 - t154 * t177 - t166 * t195
-        - t164 * t197) + t647;
-    let t729 = (2.0 * t193 - 2.0 * t194 + 2.0 * t198 - 2.0 * t165 * t196) + t648;
-    let t730 = (t152 * t176 - t153 * t174 + t154 * t175 - t152 * t178 - t166 * t196
-        - t165 * t197) + t649;
-    let t731 = (2.0 * t194 - 2.0 * t192 + 2.0 * t198 - 2.0 * t166 * t197) + t650;
-    let t732 = (t152 * t183 + t153 * t184 + t154 * t185 + t157 * t180 - t156 * t181)
-        + t651;
-    let t733 = (t152 * t184 + t153 * t186 + t154 * t187 + t155 * t181 - t157 * t179)
-        + t652;
-    let t734 = (t152 * t185 + t153 * t187 + t154 * t188 + t156 * t179 - t155 * t180)
-        + t653;
-    let t735 = (p.m3 * t155 - t154 * t180 + t153 * t181) + t654;
-    let t736 = (p.m3 * t156 - t152 * t181 + t154 * t179) + t655;
-    let t737 = (p.m3 * t157 - t153 * t179 + t152 * t180) + t656;
-    let t738 = t26 * t717 + t30 * t718 + t34 * t719 + t151 * t715 - t150 * t716;
-    let t739 = t26 * t718 + t30 * t720 + t34 * t721 + t149 * t716 - t151 * t714;
-    let t740 = t26 * t719 + t30 * t721 + t34 * t722 + t150 * t714 - t149 * t715;
-    let t741 = t149 * t713 - t34 * t715 + t30 * t716;
-    let t742 = t150 * t713 - t26 * t716 + t34 * t714;
-    let t743 = t151 * t713 - t30 * t714 + t26 * t715;
+    let t726 = fma(-2.0 * t164, t195, fma(2.0, t198, fma(-2.0, t193, 2.0 * t192)))
+        + t645;
+    let t119_f = fma(-t154, t176, fma(t153, t177, fma(-t152, t175, t154 * t173)));
+    let t727 = fma(-t164, t196, fma(-t165, t195, t119_f)) + t646;
+    let t120_f = fma(-t154, t177, fma(t153, t178, fma(-t153, t173, t152 * t174)));
+    let t728 = fma(-t164, t197, fma(-t166, t195, t120_f)) + t647;
+    let t729 = fma(-2.0 * t165, t196, fma(2.0, t198, fma(-2.0, t194, 2.0 * t193)))
+        + t648;
+    let t121_f = fma(-t152, t178, fma(t154, t175, fma(-t153, t174, t152 * t176)));
+    let t730 = fma(-t165, t197, fma(-t166, t196, t121_f)) + t649;
+    let t731 = fma(-2.0 * t166, t197, fma(2.0, t198, fma(-2.0, t192, 2.0 * t194)))
+        + t650;
+    let t122_f = fma(t157, t180, fma(t154, t185, fma(t153, t184, t152 * t183)));
+    let t732 = fma(-t156, t181, t122_f) + t651;
+    let t123_f = fma(t155, t181, fma(t154, t187, fma(t153, t186, t152 * t184)));
+    let t733 = fma(-t157, t179, t123_f) + t652;
+    let t124_f = fma(t156, t179, fma(t154, t188, fma(t153, t187, t152 * t185)));
+    let t734 = fma(-t155, t180, t124_f) + t653;
+    let t735 = fma(t153, t181, fma(-t154, t180, p.m3 * t155)) + t654;
+    let t736 = fma(t154, t179, fma(-t152, t181, p.m3 * t156)) + t655;
+    let t737 = fma(t152, t180, fma(-t153, t179, p.m3 * t157)) + t656;
+    let t125_f = fma(t151, t715, fma(t34, t719, fma(t30, t718, t26 * t717)));
+    let t738 = fma(-t150, t716, t125_f);
+    let t126_f = fma(t149, t716, fma(t34, t721, fma(t30, t720, t26 * t718)));
+    let t739 = fma(-t151, t714, t126_f);
+    let t127_f = fma(t150, t714, fma(t34, t722, fma(t30, t721, t26 * t719)));
+    let t740 = fma(-t149, t715, t127_f);
+    let t741 = fma(t30, t716, fma(-t34, t715, t149 * t713));
+    let t742 = fma(t34, t714, fma(-t26, t716, t150 * t713));
+    let t743 = fma(t26, t715, fma(-t30, t714, t151 * t713));
     let t744 = t26 * t726;
     let t745 = t30 * t727;
     let t746 = t34 * t728;
@@ -5453,14 +6633,17 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t776 = t34 * t736;
     let t777 = t34 * t735;
     let t778 = t26 * t737;
-    let t779 = 0.5 * t744 + 0.5 * t745 + 0.5 * t746 + 0.5 * t753 - 0.5 * t754
-        - 0.5 * t763 + 0.5 * t764 - 0.5 * t769 + 0.5 * t770;
-    let t780 = 0.5 * t747 + 0.5 * t748 + 0.5 * t749 + 0.5 * t755 - 0.5 * t756
-        - 0.5 * t765 + 0.5 * t766 - 0.5 * t771 + 0.5 * t772;
-    let t781 = 0.5 * t750 + 0.5 * t751 + 0.5 * t752 + 0.5 * t757 - 0.5 * t758
-        - 0.5 * t767 + 0.5 * t768 - 0.5 * t773 + 0.5 * t774;
-    let t782 = 0.5 * t760 - 0.5 * t759 - 0.5 * t775 + 0.5 * t776;
-    let t783 = 0.5 * t762 - 0.5 * t761 - 0.5 * t777 + 0.5 * t778;
+    let t128_f = fma(0.5, t753, fma(0.5, t746, fma(0.5, t745, 0.5 * t744)));
+    let t129_f = fma(0.5, t764, fma(-0.5, t763, fma(-0.5, t754, t128_f)));
+    let t779 = fma(0.5, t770, fma(-0.5, t769, t129_f));
+    let t130_f = fma(0.5, t755, fma(0.5, t749, fma(0.5, t748, 0.5 * t747)));
+    let t131_f = fma(0.5, t766, fma(-0.5, t765, fma(-0.5, t756, t130_f)));
+    let t780 = fma(0.5, t772, fma(-0.5, t771, t131_f));
+    let t132_f = fma(0.5, t757, fma(0.5, t752, fma(0.5, t751, 0.5 * t750)));
+    let t133_f = fma(0.5, t768, fma(-0.5, t767, fma(-0.5, t758, t132_f)));
+    let t781 = fma(0.5, t774, fma(-0.5, t773, t133_f));
+    let t782 = fma(0.5, t776, fma(-0.5, t775, fma(-0.5, t759, 0.5 * t760)));
+    let t783 = fma(0.5, t778, fma(-0.5, t777, fma(-0.5, t761, 0.5 * t762)));
     let t784 = p.m2 + t713;
     let t785 = t129 + t714;
     let t786 = t130 + t715;
@@ -5470,48 +6653,51 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t790 = t137 + t721;
     let t791 = t138 + t722;
     let t792 = t147 + t725;
-    let t793 = (dq1 * t123 - t105 * t125 + t106 * t127 - dq1 * t126 - t116 * t145
-        - t115 * t146) + t727;
-    let t794 = (t105 * t135 + t106 * t137 + dq1 * t138 + t108 * t129 - t107 * t130)
-        + t734;
-    let t795 = (t105 * t130 - t106 * t129) + t737;
-    let t796 = t16 * (t133 + t717) + t15 * t788 - t104 * t787;
-    let t797 = t16 * t788 + t15 * (t136 + t720) + t103 * t787;
-    let t798 = t16 * t789 + t15 * t790 + t104 * t785 - t103 * t786;
-    let t799 = t103 * t784 + t15 * t787;
-    let t800 = t104 * t784 - t16 * t787;
-    let t801 = t16
-        * ((t105 * t124 - t106 * t123 + t106 * t128 - dq1 * t127 - t117 * t145
-            - t115 * t147) + t728);
-    let t802 = t15
-        * ((t105 * t126 - t106 * t124 + dq1 * t125 - t105 * t128 - t117 * t146
-            - t116 * t147) + t730);
+    let t134_f = fma(-dq1, t126, fma(t106, t127, fma(-t105, t125, dq1 * t123)));
+    let t793 = fma(-t115, t146, fma(-t116, t145, t134_f)) + t727;
+    let t135_f = fma(t108, t129, fma(dq1, t138, fma(t106, t137, t105 * t135)));
+    let t794 = fma(-t107, t130, t135_f) + t734;
+    let t795 = fma(-t106, t129, t105 * t130) + t737;
+    let t796 = fma(-t104, t787, fma(t15, t788, t16 * (t133 + t717)));
+    let t797 = fma(t103, t787, fma(t15, t136 + t720, t16 * t788));
+    let t798 = fma(-t103, t786, fma(t104, t785, fma(t15, t790, t16 * t789)));
+    let t799 = fma(t15, t787, t103 * t784);
+    let t800 = fma(-t16, t787, t104 * t784);
+    let t136_f = fma(-dq1, t127, fma(t106, t128, fma(-t106, t123, t105 * t124)));
+    let t801 = t16 * (fma(-t115, t147, fma(-t117, t145, t136_f)) + t728);
+    let t137_f = fma(-t105, t128, fma(dq1, t125, fma(-t106, t124, t105 * t126)));
+    let t802 = t15 * (fma(-t116, t147, fma(-t117, t146, t137_f)) + t730);
     let t803 = t104 * (t145 + t723);
     let t804 = t103 * (t146 + t724);
-    let t805 = t16 * ((t105 * t134 + t106 * t136 + dq1 * t137 + t107 * t131) + t733);
-    let t806 = t15 * ((t105 * t133 + t106 * t134 + dq1 * t135 - t108 * t131) + t732);
-    let t807 = t103 * ((p.m2 * t108 - t105 * t131 + dq1 * t129) + t736);
-    let t808 = t104 * ((p.m2 * t107 - dq1 * t130 + t106 * t131) + t735);
-    let t809 = (p.i1zz + p.m1 * (t100 * t100 + t101 * t101 + t102 * t102)
-        - t102 * (p.m1 * t102)) + t791;
+    let t805 = t16
+        * (fma(t107, t131, fma(dq1, t137, fma(t106, t136, t105 * t134))) + t733);
+    let t806 = t15
+        * (fma(-t108, t131, fma(dq1, t135, fma(t106, t134, t105 * t133))) + t732);
+    let t807 = t103 * (fma(dq1, t129, fma(-t105, t131, p.m2 * t108)) + t736);
+    let t808 = t104 * (fma(t106, t131, fma(-dq1, t130, p.m2 * t107)) + t735);
+    let t809 = fma(
+        -t102,
+        p.m1 * t102,
+        fma(p.m1, fma(t102, t102, fma(t101, t101, t100 * t100)), p.i1zz),
+    ) + t791;
     let t810 = p.g * p.m5 * p.c5x;
-    let t811 = p.g * t9 * t88 + p.g * t10 * t86 - t810;
-    let t812 = t7 * t811 + p.g * t8 * t83 + p.g * (p.o5x * t90 - t95);
+    let t811 = fma(p.g * t10, t86, p.g * t9 * t88) - t810;
+    let t812 = fma(p.g, fma(p.o5x, t90, -t95), fma(p.g * t8, t83, t7 * t811));
     let t813 = p.g * t10 * t96;
     let t814 = p.g * t9 * t86;
-    let t815 = t813 + t814 + p.g * (t92 + t93 + p.o5y * t97);
+    let t815 = fma(p.g, fma(p.o5y, t97, t92 + t93), t813 + t814);
     let t816 = p.g * t9 * t96;
     let t817 = p.g * t10 * t91;
     let t818 = t810 + t816 + t817;
     let t819 = t8 * t818;
     let t820 = p.g * t7 * t83;
-    let t821 = t819 + t820 + p.g * (p.m3 * p.c3y - p.m4 * p.c4z);
+    let t821 = fma(p.g, fma(-p.m4, p.c4z, p.m3 * p.c3y), t819 + t820);
     let t822 = p.g * t10 * t88;
     let t823 = p.g * t9 * t91;
-    let t824 = t822 + t823 + p.g * (p.o5y * t90 - t92 - t93);
+    let t824 = fma(p.g, fma(p.o5y, t90, -t92) - t93, t822 + t823);
     let t825 = t7 * t818;
     let t826 = p.g * t8 * t94;
-    let t827 = t825 + t826 + p.g * (t95 + p.o5x * t97);
+    let t827 = fma(p.g, fma(p.o5x, t97, t95), t825 + t826);
     let t828 = t5 * t827;
     let t829 = t6 * t824;
     let t830 = t816 + t817;
@@ -5523,265 +6709,529 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t836 = t577 * t832;
     let t837 = t495 * t832;
     let t838 = t413 * t832;
-    let t839 = t16 * t796 + t15 * t797 + t103 * t799 + t104 * t800 - t809 * t833 * t833;
+    let t138_f = fma(t104, t800, fma(t103, t799, fma(t15, t797, t16 * t796)));
+    let t839 = fma(-t809 * t833, t833, t138_f);
     let t840 = 1.0 / t839;
-    let t841 = t840
-        * (t16 * t738 + t15 * t739 + t103 * t741 + t104 * t742 - t809 * t833 * t834);
-    let t842 = t840
-        * (t16 * t657 + t15 * t658 + t103 * t660 + t104 * t661 - t809 * t833 * t835);
-    let t843 = t840
-        * (t16 * t575 + t15 * t576 + t103 * t578 + t104 * t579 - t809 * t833 * t836);
-    let t844 = t840
-        * (t16 * t493 + t15 * t494 + t103 * t496 + t104 * t497 - t809 * t833 * t837);
-    let t845 = t840
-        * (t16 * t411 + t15 * t412 + t103 * t414 + t104 * t415 - t809 * t833 * t838);
-    let t846 = t26 * t738 + t30 * t739 + t34 * t740 + t149 * t741 + t150 * t742
-        + t151 * t743 - t809 * t834 * t834 - t839 * t841 * t841;
+    let t139_f = fma(t104, t742, fma(t103, t741, fma(t15, t739, t16 * t738)));
+    let t841 = t840 * fma(-t809 * t833, t834, t139_f);
+    let t140_f = fma(t104, t661, fma(t103, t660, fma(t15, t658, t16 * t657)));
+    let t842 = t840 * fma(-t809 * t833, t835, t140_f);
+    let t141_f = fma(t104, t579, fma(t103, t578, fma(t15, t576, t16 * t575)));
+    let t843 = t840 * fma(-t809 * t833, t836, t141_f);
+    let t142_f = fma(t104, t497, fma(t103, t496, fma(t15, t494, t16 * t493)));
+    let t844 = t840 * fma(-t809 * t833, t837, t142_f);
+    let t143_f = fma(t104, t415, fma(t103, t414, fma(t15, t412, t16 * t411)));
+    let t845 = t840 * fma(-t809 * t833, t838, t143_f);
+    let t144_f = fma(t149, t741, fma(t34, t740, fma(t30, t739, t26 * t738)));
+    let t145_f = fma(-t809 * t834, t834, fma(t151, t743, fma(t150, t742, t144_f)));
+    let t846 = fma(-t839 * t841, t841, t145_f);
     let t847 = 1.0 / t846;
-    let t848 = t847
-        * (t26 * t657 + t30 * t658 + t34 * t659 + t149 * t660 + t150 * t661 + t151 * t662
-            - t809 * t834 * t835 - t839 * t841 * t842);
-    let t849 = t847
-        * (t26 * t575 + t30 * t576 + t34 * t577 + t149 * t578 + t150 * t579 + t151 * t580
-            - t809 * t834 * t836 - t839 * t841 * t843);
-    let t850 = t847
-        * (t26 * t493 + t30 * t494 + t34 * t495 + t149 * t496 + t150 * t497 + t151 * t498
-            - t809 * t834 * t837 - t839 * t841 * t844);
-    let t851 = t847
-        * (t26 * t411 + t30 * t412 + t34 * t413 + t149 * t414 + t150 * t415 + t151 * t416
-            - t809 * t834 * t838 - t839 * t841 * t845);
-    let t852 = t38 * t657 + t42 * t658 + t46 * t659 + t199 * t660 + t200 * t661
-        + t201 * t662 - t809 * t835 * t835 - t839 * t842 * t842 - t846 * t848 * t848;
+    let t146_f = fma(t149, t660, fma(t34, t659, fma(t30, t658, t26 * t657)));
+    let t147_f = fma(-t809 * t834, t835, fma(t151, t662, fma(t150, t661, t146_f)));
+    let t848 = t847 * fma(-t839 * t841, t842, t147_f);
+    let t148_f = fma(t149, t578, fma(t34, t577, fma(t30, t576, t26 * t575)));
+    let t149_f = fma(-t809 * t834, t836, fma(t151, t580, fma(t150, t579, t148_f)));
+    let t849 = t847 * fma(-t839 * t841, t843, t149_f);
+    let t150_f = fma(t149, t496, fma(t34, t495, fma(t30, t494, t26 * t493)));
+    let t151_f = fma(-t809 * t834, t837, fma(t151, t498, fma(t150, t497, t150_f)));
+    let t850 = t847 * fma(-t839 * t841, t844, t151_f);
+    let t152_f = fma(t149, t414, fma(t34, t413, fma(t30, t412, t26 * t411)));
+    let t153_f = fma(-t809 * t834, t838, fma(t151, t416, fma(t150, t415, t152_f)));
+    let t851 = t847 * fma(-t839 * t841, t845, t153_f);
+    let t154_f = fma(t199, t660, fma(t46, t659, fma(t42, t658, t38 * t657)));
+    let t155_f = fma(-t809 * t835, t835, fma(t201, t662, fma(t200, t661, t154_f)));
+    let t852 = fma(-t846 * t848, t848, fma(-t839 * t842, t842, t155_f));
     let t853 = 1.0 / t852;
-    let t854 = t853
-        * (t38 * t575 + t42 * t576 + t46 * t577 + t199 * t578 + t200 * t579 + t201 * t580
-            - t809 * t835 * t836 - t839 * t842 * t843 - t846 * t848 * t849);
-    let t855 = t853
-        * (t38 * t493 + t42 * t494 + t46 * t495 + t199 * t496 + t200 * t497 + t201 * t498
-            - t809 * t835 * t837 - t839 * t842 * t844 - t846 * t848 * t850);
-    let t856 = t853
-        * (t38 * t411 + t42 * t412 + t46 * t413 + t199 * t414 + t200 * t415 + t201 * t416
-            - t809 * t835 * t838 - t839 * t842 * t845 - t846 * t848 * t851);
-    let t857 = t37 * t575 + t41 * t576 + t45 * t577 + t249 * t578 + t250 * t579
-        + t251 * t580 - t809 * t836 * t836 - t839 * t843 * t843 - t846 * t849 * t849
-        - t852 * t854 * t854;
+    let t156_f = fma(t199, t578, fma(t46, t577, fma(t42, t576, t38 * t575)));
+    let t157_f = fma(-t809 * t835, t836, fma(t201, t580, fma(t200, t579, t156_f)));
+    let t854 = t853 * fma(-t846 * t848, t849, fma(-t839 * t842, t843, t157_f));
+    let t158_f = fma(t199, t496, fma(t46, t495, fma(t42, t494, t38 * t493)));
+    let t159_f = fma(-t809 * t835, t837, fma(t201, t498, fma(t200, t497, t158_f)));
+    let t855 = t853 * fma(-t846 * t848, t850, fma(-t839 * t842, t844, t159_f));
+    let t160_f = fma(t199, t414, fma(t46, t413, fma(t42, t412, t38 * t411)));
+    let t161_f = fma(-t809 * t835, t838, fma(t201, t416, fma(t200, t415, t160_f)));
+    let t856 = t853 * fma(-t846 * t848, t851, fma(-t839 * t842, t845, t161_f));
+    let t162_f = fma(t249, t578, fma(t45, t577, fma(t41, t576, t37 * t575)));
+    let t163_f = fma(-t809 * t836, t836, fma(t251, t580, fma(t250, t579, t162_f)));
+    let t857 = fma(
+        -t852 * t854,
+        t854,
+        fma(-t846 * t849, t849, fma(-t839 * t843, t843, t163_f)),
+    );
     let t858 = 1.0 / t857;
+    let t164_f = fma(t249, t496, fma(t45, t495, fma(t41, t494, t37 * t493)));
+    let t165_f = fma(-t809 * t836, t837, fma(t251, t498, fma(t250, t497, t164_f)));
     let t859 = t858
-        * (t37 * t493 + t41 * t494 + t45 * t495 + t249 * t496 + t250 * t497 + t251 * t498
-            - t809 * t836 * t837 - t839 * t843 * t844 - t846 * t849 * t850
-            - t852 * t854 * t855);
+        * fma(
+            -t852 * t854,
+            t855,
+            fma(-t846 * t849, t850, fma(-t839 * t843, t844, t165_f)),
+        );
+    let t166_f = fma(t249, t414, fma(t45, t413, fma(t41, t412, t37 * t411)));
+    let t167_f = fma(-t809 * t836, t838, fma(t251, t416, fma(t250, t415, t166_f)));
     let t860 = t858
-        * (t37 * t411 + t41 * t412 + t45 * t413 + t249 * t414 + t250 * t415 + t251 * t416
-            - t809 * t836 * t838 - t839 * t843 * t845 - t846 * t849 * t851
-            - t852 * t854 * t856);
-    let t861 = t59 * t493 + t62 * t494 + t65 * t495 + t299 * t496 + t300 * t497
-        + t301 * t498 - t809 * t837 * t837 - t839 * t844 * t844 - t846 * t850 * t850
-        - t852 * t855 * t855 - t857 * t859 * t859;
+        * fma(
+            -t852 * t854,
+            t856,
+            fma(-t846 * t849, t851, fma(-t839 * t843, t845, t167_f)),
+        );
+    let t168_f = fma(t299, t496, fma(t65, t495, fma(t62, t494, t59 * t493)));
+    let t169_f = fma(-t809 * t837, t837, fma(t301, t498, fma(t300, t497, t168_f)));
+    let t170_f = fma(
+        -t852 * t855,
+        t855,
+        fma(-t846 * t850, t850, fma(-t839 * t844, t844, t169_f)),
+    );
+    let t861 = fma(-t857 * t859, t859, t170_f);
     let t862 = 1.0 / t861;
+    let t171_f = fma(
+        -t839 * t844,
+        t845,
+        fma(
+            -t809 * t837,
+            t838,
+            fma(
+                t12,
+                fma(-p.m7 * p.c7x, p.c7z, p.i7xz),
+                t11 * fma(-p.m7 * p.c7y, p.c7z, p.i7yz),
+            ),
+        ),
+    );
     let t863 = t862
-        * (t11 * (p.i7yz - p.m7 * p.c7y * p.c7z) + t12 * (p.i7xz - p.m7 * p.c7x * p.c7z)
-            - t809 * t837 * t838 - t839 * t844 * t845 - t846 * t850 * t851
-            - t852 * t855 * t856 - t857 * t859 * t860);
-    let t864 = u[0]
-        - dq1
-            * (0.5
-                * (2.0 * p.m1 * (t100 * (-dq1 * t101) + t101 * (dq1 * t100))
-                    + ((2.0 * t144 - 2.0 * t142 + 2.0 * t148 - 2.0 * t117 * t147)
-                        + t731)))
-        - dq2
-            * (t109 * t789 + t110 * t790 + t111 * t791 + t113 * t785 - t112 * t786
-                + 0.5 * t801 + 0.5 * t802 + 0.5 * t803 - 0.5 * t804 + 0.5 * t805
-                - 0.5 * t806 + 0.5 * t807 - 0.5 * t808)
-        - dq3
-            * (t158 * t719 + t159 * t721 + t160 * t722 + t162 * t714 - t161 * t715
-                + 0.5 * t750 + 0.5 * t751 + 0.5 * t752 + 0.5 * t757 - 0.5 * t758
-                + 0.5 * t767 - 0.5 * t768 + 0.5 * t773 - 0.5 * t774) - dq4 * t704
-        - dq5 * t622 - dq6 * t540 - dq7 * t458;
-    let t865 = u[1]
-        - t1
-            * (t3
-                * (t5 * t812 + t6 * t815
-                    + p.g * (p.o4x * (-p.m4 - p.m5 - p.m6 - p.m7) - t99)) + t4 * t821
-                - p.g * p.m2 * p.c2x)
-        - t2
-            * (t6 * t812 + t5 * t824
-                + p.g
-                    * (p.o3y * (p.m3 + p.m4 + p.m5 + p.m6 + p.m7) + p.m2 * p.c2y
-                        - p.m3 * p.c3z))
-        - dq1
-            * (0.5 * t801 + 0.5 * t802 + 0.5 * t803 - 0.5 * t804 - 0.5 * t805
-                + 0.5 * t806 - 0.5 * t807 + 0.5 * t808)
-        - dq2
-            * (t109 * t796 + t110 * t797 + t111 * t798 + t112 * t799 + t113 * t800
-                + t114 * (t16 * t786 - t15 * t785)
-                + t16
-                    * (0.5 * t16
-                        * ((2.0 * t142 - 2.0 * t143 + 2.0 * t148 - 2.0 * t115 * t145)
-                            + t726) + 0.5 * t15 * t793 - 0.5 * t104 * t792
-                        - 0.5 * t15 * t794 - 0.5 * t104 * t795)
-                + t15
-                    * (0.5 * t16 * t793
-                        + 0.5 * t15
-                            * ((2.0 * t143 - 2.0 * t144 + 2.0 * t148 - 2.0 * t116 * t146)
-                                + t729) + 0.5 * t103 * t792 + 0.5 * t16 * t794
-                        + 0.5 * t103 * t795)
-                + t103 * (0.5 * t15 * t792 - 0.5 * t15 * t795)
-                + t104 * (0.5 * t16 * t795 - 0.5 * t16 * t792))
-        - dq3
-            * (t16
-                * (t158 * t717 + t159 * t718 + t160 * t719 + t163 * t715 - t162 * t716
-                    + 0.5 * t744 + 0.5 * t745 + 0.5 * t746 + 0.5 * t753 - 0.5 * t754
-                    + 0.5 * t763 - 0.5 * t764 + 0.5 * t769 - 0.5 * t770)
-                + t15
-                    * (t158 * t718 + t159 * t720 + t160 * t721 + t161 * t716
-                        - t163 * t714 + 0.5 * t747 + 0.5 * t748 + 0.5 * t749 + 0.5 * t755
-                        - 0.5 * t756 + 0.5 * t765 - 0.5 * t766 + 0.5 * t771 - 0.5 * t772)
-                + t103
-                    * (t161 * t713 - t160 * t715 + t159 * t716 - 0.5 * t759 + 0.5 * t760
-                        + 0.5 * t775 - 0.5 * t776)
-                + t104
-                    * (t162 * t713 - t158 * t716 + t160 * t714 - 0.5 * t761 + 0.5 * t762
-                        + 0.5 * t777 - 0.5 * t778))
-        - dq4 * (t16 * t702 + t15 * t703 + t103 * t705 + t104 * t706)
-        - dq5 * (t16 * t620 + t15 * t621 + t103 * t623 + t104 * t624)
-        - dq6 * (t16 * t538 + t15 * t539 + t103 * t541 + t104 * t542)
-        - dq7 * (t16 * t456 + t15 * t457 + t103 * t459 + t104 * t460) - t833 * t864;
-    let t866 = u[2]
-        - t2
-            * (t4 * (t828 + t829 + p.g * (t99 + p.o4x * (p.m4 + p.m5 + p.m6 + p.m7)))
-                + t3 * t821) - dq1 * t781
-        - dq2
-            * (t109 * t738 + t110 * t739 + t111 * t740 + t112 * t741 + t113 * t742
-                + t114 * t743 + t16 * t779 + t15 * t780 + t103 * t782 + t104 * t783)
-        - dq3
-            * (t158 * t738 + t159 * t739 + t160 * t740 + t161 * t741 + t162 * t742
-                + t163 * t743 + t26 * t779 + t30 * t780 + t34 * t781 + t149 * t782
-                + t150 * t783
-                + t151
-                    * (0.5 * t26 * t724 - 0.5 * t30 * t723 - 0.5 * t26 * t736
-                        + 0.5 * t30 * t735))
-        - dq4
-            * (t26 * t702 + t30 * t703 + t34 * t704 + t149 * t705 + t150 * t706
-                + t151
-                    * (t213 * t632 - t209 * t633 + t208 * t634 - 0.5 * t682 + 0.5 * t683
-                        + 0.5 * t700 - 0.5 * t701))
-        - dq5
-            * (t26 * t620 + t30 * t621 + t34 * t622 + t149 * t623 + t150 * t624
-                + t151 * t625)
-        - dq6
-            * (t26 * t538 + t30 * t539 + t34 * t540 + t149 * t541 + t150 * t542
-                + t151 * t543)
-        - dq7
-            * (t26 * t456 + t30 * t457 + t34 * t458 + t149 * t459 + t150 * t460
-                + t151 * t461) - t834 * t864 - t841 * t865;
-    let t867 = u[3] - t1 * (t828 + t829) - t2 * t3 * (t6 * t827 + t5 * t815) - dq1 * t709
-        - dq2
-            * (t109 * t657 + t110 * t658 + t111 * t659 + t112 * t660 + t113 * t661
-                + t114 * t662 + t16 * t707 + t15 * t708 + t103 * t710 + t104 * t711)
-        - dq3
-            * (t158 * t657 + t159 * t658 + t160 * t659 + t161 * t660 + t162 * t661
-                + t163 * t662 + t26 * t707 + t30 * t708 + t34 * t709 + t149 * t710
-                + t150 * t711 + t151 * t712)
-        - dq4
-            * (t208 * t657 + t209 * t658 + t210 * t659 + t211 * t660 + t212 * t661
-                + t213 * t662 + t38 * t707 + t42 * t708 + t46 * t709 + t199 * t710
-                + t200 * t711 + t201 * t712)
-        - dq5
-            * (t38 * t620 + t42 * t621 + t46 * t622 + t199 * t623 + t200 * t624
-                + t201 * t625)
-        - dq6
-            * (t38 * t538 + t42 * t539 + t46 * t540 + t199 * t541 + t200 * t542
-                + t201 * t543)
-        - dq7
-            * (t38 * t456 + t42 * t457 + t46 * t458 + t199 * t459 + t200 * t460
-                + t201 * t461) - t835 * t864 - t842 * t865 - t848 * t866;
-    let t868 = u[4] - t2 * (t3 * t5 * (t819 + t820) + t4 * (t825 + t826))
-        - t1 * t6 * (t8 * t811 + p.g * t7 * t94) - dq1 * t628
-        - dq2
-            * (t109 * t575 + t110 * t576 + t111 * t577 + t112 * t578 + t113 * t579
-                + t114 * t580 + t16 * t626 + t15 * t627 + t103 * t629 + t104 * t630)
-        - dq3
-            * (t158 * t575 + t159 * t576 + t160 * t577 + t161 * t578 + t162 * t579
-                + t163 * t580 + t26 * t626 + t30 * t627 + t34 * t628 + t149 * t629
-                + t150 * t630 + t151 * t631)
-        - dq4
-            * (t208 * t575 + t209 * t576 + t210 * t577 + t211 * t578 + t212 * t579
-                + t213 * t580 + t38 * t626 + t42 * t627 + t46 * t628 + t199 * t629
-                + t200 * t630 + t201 * t631)
-        - dq5
-            * (t258 * t575 + t259 * t576 + t260 * t577 + t261 * t578 + t262 * t579
-                + t263 * t580 + t37 * t626 + t41 * t627 + t45 * t628 + t249 * t629
-                + t250 * t630 + t251 * t631)
-        - dq6
-            * (t37 * t538 + t41 * t539 + t45 * t540 + t249 * t541 + t250 * t542
-                + t251 * t543)
-        - dq7
-            * (t37 * t456 + t41 * t457 + t45 * t458 + t249 * t459 + t250 * t460
-                + t251 * t461) - t836 * t864 - t843 * t865 - t849 * t866 - t854 * t867;
-    let t869 = u[5] - t2 * (t3 * (t5 * t7 * (t813 + t814) + t6 * t830) + t4 * t8 * t831)
-        - t1 * (t5 * t830 + t6 * t7 * t831) - dq1 * t546
-        - dq2
-            * (t109 * t493 + t110 * t494 + t111 * t495 + t112 * t496 + t113 * t497
-                + t114 * t498 + t16 * t544 + t15 * t545 + t103 * t547 + t104 * t548)
-        - dq3
-            * (t158 * t493 + t159 * t494 + t160 * t495 + t161 * t496 + t162 * t497
-                + t163 * t498 + t26 * t544 + t30 * t545 + t34 * t546 + t149 * t547
-                + t150 * t548 + t151 * t549)
-        - dq4
-            * (t208 * t493 + t209 * t494 + t210 * t495 + t211 * t496 + t212 * t497
-                + t213 * t498 + t38 * t544 + t42 * t545 + t46 * t546 + t199 * t547
-                + t200 * t548 + t201 * t549)
-        - dq5
-            * (t258 * t493 + t259 * t494 + t260 * t495 + t261 * t496 + t262 * t497
-                + t263 * t498 + t37 * t544 + t41 * t545 + t45 * t546 + t249 * t547
-                + t250 * t548 + t251 * t549)
-        - dq6
-            * (t308 * t493 + t309 * t494 + t310 * t495 + t311 * t496 + t312 * t497
-                + t313 * t498 + t59 * t544 + t62 * t545 + t65 * t546 + t299 * t547
-                + t300 * t548 + t301 * t549)
-        - dq7
-            * (t59 * t456 + t62 * t457 + t65 * t458 + t299 * t459 + t300 * t460
-                + t301 * t461) - t837 * t864 - t844 * t865 - t850 * t866 - t855 * t867
-        - t859 * t868;
-    let t870 = (1.0
-        / (p.i7zz + p.m7 * (p.c7y * p.c7y + p.c7x * p.c7x) - t809 * t838 * t838
-            - t839 * t845 * t845 - t846 * t851 * t851 - t852 * t856 * t856
-            - t857 * t860 * t860 - t861 * t863 * t863))
-        * (u[6]
-            - t2
-                * (t3
-                    * (t5 * (p.g * p.m7 * t7 * t9 * t89 + p.g * p.m7 * t8 * t98)
-                        + p.g * p.m7 * t6 * t10 * t80)
-                    + t4 * (p.g * p.m7 * t7 * t98 + p.g * p.m7 * t8 * t9 * t80))
-            - t1
-                * (t6 * (p.g * p.m7 * t7 * t9 * t80 + p.g * p.m7 * t8 * (t13 - t14))
-                    + p.g * p.m7 * t5 * t10 * t80) - dq1 * t464
-            - dq2
-                * (t109 * t411 + t110 * t412 + t111 * t413 + t112 * t414 + t113 * t415
-                    + t114 * t416 + t16 * t462 + t15 * t463 + t103 * t465 + t104 * t466)
-            - dq3
-                * (t158 * t411 + t159 * t412 + t160 * t413 + t161 * t414 + t162 * t415
-                    + t163 * t416 + t26 * t462 + t30 * t463 + t34 * t464 + t149 * t465
-                    + t150 * t466 + t151 * t467)
-            - dq4
-                * (t208 * t411 + t209 * t412 + t210 * t413 + t211 * t414 + t212 * t415
-                    + t213 * t416 + t38 * t462 + t42 * t463 + t46 * t464 + t199 * t465
-                    + t200 * t466 + t201 * t467)
-            - dq5
-                * (t258 * t411 + t259 * t412 + t260 * t413 + t261 * t414 + t262 * t415
-                    + t263 * t416 + t37 * t462 + t41 * t463 + t45 * t464 + t249 * t465
-                    + t250 * t466 + t251 * t467)
-            - dq6
-                * (t308 * t411 + t309 * t412 + t310 * t413 + t311 * t414 + t312 * t415
-                    + t313 * t416 + t59 * t462 + t62 * t463 + t65 * t464 + t299 * t465
-                    + t300 * t466 + t301 * t467) - t838 * t864 - t845 * t865
-            - t851 * t866 - t856 * t867 - t860 * t868 - t863 * t869);
-    let t871 = t862 * t869 - t863 * t870;
-    let t872 = t858 * t868 - t859 * t871 - t860 * t870;
-    let t873 = t853 * t867 - t854 * t872 - t855 * t871 - t856 * t870;
-    let t874 = t847 * t866 - t848 * t873 - t849 * t872 - t850 * t871 - t851 * t870;
-    let t875 = t840 * t865 - t841 * t874 - t842 * t873 - t843 * t872 - t844 * t871
-        - t845 * t870;
+        * fma(
+            -t857 * t859,
+            t860,
+            fma(-t852 * t855, t856, fma(-t846 * t850, t851, t171_f)),
+        );
+    let t172_f = fma(t113, t785, fma(t111, t791, fma(t110, t790, t109 * t789)));
+    let t173_f = fma(0.5, t802, fma(0.5, t801, fma(-t112, t786, t172_f)));
+    let t174_f = fma(0.5, t805, fma(-0.5, t804, fma(0.5, t803, t173_f)));
+    let t175_f = fma(t162, t714, fma(t160, t722, fma(t159, t721, t158 * t719)));
+    let t176_f = fma(0.5, t751, fma(0.5, t750, fma(-t161, t715, t175_f)));
+    let t177_f = fma(-0.5, t758, fma(0.5, t757, fma(0.5, t752, t176_f)));
+    let t178_f = fma(0.5, t773, fma(-0.5, t768, fma(0.5, t767, t177_f)));
+    let t179_f = fma(
+        -dq3,
+        fma(-0.5, t774, t178_f),
+        fma(
+            -dq2,
+            fma(-0.5, t808, fma(0.5, t807, fma(-0.5, t806, t174_f))),
+            fma(
+                -dq1,
+                0.5
+                    * fma(
+                        2.0 * p.m1,
+                        fma(t101, dq1 * t100, t100 * (-dq1 * t101)),
+                        fma(
+                            -2.0 * t117,
+                            t147,
+                            fma(2.0, t148, fma(-2.0, t142, 2.0 * t144)),
+                        ) + t731,
+                    ),
+                u[0],
+            ),
+        ),
+    );
+    let t180_f = fma(-dq6, t540, fma(-dq5, t622, fma(-dq4, t704, t179_f)));
+    let t864 = fma(-dq7, t458, t180_f);
+    let t181_f = fma(-0.5, t804, fma(0.5, t803, fma(0.5, t802, 0.5 * t801)));
+    let t182_f = fma(-0.5, t807, fma(0.5, t806, fma(-0.5, t805, t181_f)));
+    let t183_f = fma(
+        -0.5 * t15,
+        t794,
+        fma(
+            -0.5 * t104,
+            t792,
+            fma(
+                0.5 * t15,
+                t793,
+                0.5 * t16
+                    * (fma(
+                        -2.0 * t115,
+                        t145,
+                        fma(2.0, t148, fma(-2.0, t143, 2.0 * t142)),
+                    ) + t726),
+            ),
+        ),
+    );
+    let t184_f = fma(
+        0.5 * t16,
+        t794,
+        fma(
+            0.5 * t103,
+            t792,
+            fma(
+                0.5 * t15,
+                fma(-2.0 * t116, t146, fma(2.0, t148, fma(-2.0, t144, 2.0 * t143)))
+                    + t729,
+                0.5 * t16 * t793,
+            ),
+        ),
+    );
+    let t185_f = fma(t112, t799, fma(t111, t798, fma(t110, t797, t109 * t796)));
+    let t186_f = fma(
+        t16,
+        fma(-0.5 * t104, t795, t183_f),
+        fma(t114, fma(-t15, t785, t16 * t786), fma(t113, t800, t185_f)),
+    );
+    let t187_f = fma(t163, t715, fma(t160, t719, fma(t159, t718, t158 * t717)));
+    let t188_f = fma(0.5, t745, fma(0.5, t744, fma(-t162, t716, t187_f)));
+    let t189_f = fma(-0.5, t754, fma(0.5, t753, fma(0.5, t746, t188_f)));
+    let t190_f = fma(0.5, t769, fma(-0.5, t764, fma(0.5, t763, t189_f)));
+    let t191_f = fma(t161, t716, fma(t160, t721, fma(t159, t720, t158 * t718)));
+    let t192_f = fma(0.5, t748, fma(0.5, t747, fma(-t163, t714, t191_f)));
+    let t193_f = fma(-0.5, t756, fma(0.5, t755, fma(0.5, t749, t192_f)));
+    let t194_f = fma(0.5, t771, fma(-0.5, t766, fma(0.5, t765, t193_f)));
+    let t195_f = fma(-0.5, t759, fma(t159, t716, fma(-t160, t715, t161 * t713)));
+    let t196_f = fma(-0.5, t761, fma(t160, t714, fma(-t158, t716, t162 * t713)));
+    let t197_f = fma(
+        -dq1,
+        fma(0.5, t808, t182_f),
+        fma(
+            -t2,
+            fma(
+                p.g,
+                fma(
+                    -p.m3,
+                    p.c3z,
+                    fma(p.m2, p.c2y, p.o3y * (p.m3 + p.m4 + p.m5 + p.m6 + p.m7)),
+                ),
+                fma(t5, t824, t6 * t812),
+            ),
+            fma(
+                -t1,
+                fma(
+                    -p.g * p.m2,
+                    p.c2x,
+                    fma(
+                        t4,
+                        t821,
+                        t3
+                            * fma(
+                                p.g,
+                                fma(p.o4x, -p.m4 - p.m5 - p.m6 - p.m7, -t99),
+                                fma(t6, t815, t5 * t812),
+                            ),
+                    ),
+                ),
+                u[1],
+            ),
+        ),
+    );
+    let t198_f = fma(
+        -dq4,
+        fma(t104, t706, fma(t103, t705, fma(t15, t703, t16 * t702))),
+        fma(
+            -dq3,
+            fma(
+                t104,
+                fma(-0.5, t778, fma(0.5, t777, fma(0.5, t762, t196_f))),
+                fma(
+                    t103,
+                    fma(-0.5, t776, fma(0.5, t775, fma(0.5, t760, t195_f))),
+                    fma(t15, fma(-0.5, t772, t194_f), t16 * fma(-0.5, t770, t190_f)),
+                ),
+            ),
+            fma(
+                -dq2,
+                fma(
+                    t104,
+                    fma(-0.5 * t16, t792, 0.5 * t16 * t795),
+                    fma(
+                        t103,
+                        fma(-0.5 * t15, t795, 0.5 * t15 * t792),
+                        fma(t15, fma(0.5 * t103, t795, t184_f), t186_f),
+                    ),
+                ),
+                t197_f,
+            ),
+        ),
+    );
+    let t199_f = fma(
+        -dq7,
+        fma(t104, t460, fma(t103, t459, fma(t15, t457, t16 * t456))),
+        fma(
+            -dq6,
+            fma(t104, t542, fma(t103, t541, fma(t15, t539, t16 * t538))),
+            fma(
+                -dq5,
+                fma(t104, t624, fma(t103, t623, fma(t15, t621, t16 * t620))),
+                t198_f,
+            ),
+        ),
+    );
+    let t865 = fma(-t833, t864, t199_f);
+    let t200_f = fma(t112, t741, fma(t111, t740, fma(t110, t739, t109 * t738)));
+    let t201_f = fma(t16, t779, fma(t114, t743, fma(t113, t742, t200_f)));
+    let t202_f = fma(t161, t741, fma(t160, t740, fma(t159, t739, t158 * t738)));
+    let t203_f = fma(t26, t779, fma(t163, t743, fma(t162, t742, t202_f)));
+    let t204_f = fma(t149, t782, fma(t34, t781, fma(t30, t780, t203_f)));
+    let t205_f = fma(-0.5, t682, fma(t208, t634, fma(-t209, t633, t213 * t632)));
+    let t206_f = fma(t149, t705, fma(t34, t704, fma(t30, t703, t26 * t702)));
+    let t207_f = fma(t149, t623, fma(t34, t622, fma(t30, t621, t26 * t620)));
+    let t208_f = fma(t149, t541, fma(t34, t540, fma(t30, t539, t26 * t538)));
+    let t209_f = fma(t149, t459, fma(t34, t458, fma(t30, t457, t26 * t456)));
+    let t210_f = fma(
+        -dq2,
+        fma(t104, t783, fma(t103, t782, fma(t15, t780, t201_f))),
+        fma(
+            -dq1,
+            t781,
+            fma(
+                -t2,
+                fma(
+                    t3,
+                    t821,
+                    t4
+                        * fma(
+                            p.g,
+                            fma(p.o4x, p.m4 + p.m5 + p.m6 + p.m7, t99),
+                            t828 + t829,
+                        ),
+                ),
+                u[2],
+            ),
+        ),
+    );
+    let t211_f = fma(
+        -dq5,
+        fma(t151, t625, fma(t150, t624, t207_f)),
+        fma(
+            -dq4,
+            fma(
+                t151,
+                fma(-0.5, t701, fma(0.5, t700, fma(0.5, t683, t205_f))),
+                fma(t150, t706, t206_f),
+            ),
+            fma(
+                -dq3,
+                fma(
+                    t151,
+                    fma(
+                        0.5 * t30,
+                        t735,
+                        fma(-0.5 * t26, t736, fma(-0.5 * t30, t723, 0.5 * t26 * t724)),
+                    ),
+                    fma(t150, t783, t204_f),
+                ),
+                t210_f,
+            ),
+        ),
+    );
+    let t212_f = fma(
+        -t834,
+        t864,
+        fma(
+            -dq7,
+            fma(t151, t461, fma(t150, t460, t209_f)),
+            fma(-dq6, fma(t151, t543, fma(t150, t542, t208_f)), t211_f),
+        ),
+    );
+    let t866 = fma(-t841, t865, t212_f);
+    let t213_f = fma(t112, t660, fma(t111, t659, fma(t110, t658, t109 * t657)));
+    let t214_f = fma(t16, t707, fma(t114, t662, fma(t113, t661, t213_f)));
+    let t215_f = fma(t161, t660, fma(t160, t659, fma(t159, t658, t158 * t657)));
+    let t216_f = fma(t26, t707, fma(t163, t662, fma(t162, t661, t215_f)));
+    let t217_f = fma(t149, t710, fma(t34, t709, fma(t30, t708, t216_f)));
+    let t218_f = fma(t211, t660, fma(t210, t659, fma(t209, t658, t208 * t657)));
+    let t219_f = fma(t38, t707, fma(t213, t662, fma(t212, t661, t218_f)));
+    let t220_f = fma(t199, t710, fma(t46, t709, fma(t42, t708, t219_f)));
+    let t221_f = fma(t199, t623, fma(t46, t622, fma(t42, t621, t38 * t620)));
+    let t222_f = fma(t199, t541, fma(t46, t540, fma(t42, t539, t38 * t538)));
+    let t223_f = fma(t199, t459, fma(t46, t458, fma(t42, t457, t38 * t456)));
+    let t224_f = fma(
+        -dq1,
+        t709,
+        fma(-t2 * t3, fma(t5, t815, t6 * t827), fma(-t1, t828 + t829, u[3])),
+    );
+    let t225_f = fma(
+        -dq4,
+        fma(t201, t712, fma(t200, t711, t220_f)),
+        fma(
+            -dq3,
+            fma(t151, t712, fma(t150, t711, t217_f)),
+            fma(-dq2, fma(t104, t711, fma(t103, t710, fma(t15, t708, t214_f))), t224_f),
+        ),
+    );
+    let t226_f = fma(
+        -dq7,
+        fma(t201, t461, fma(t200, t460, t223_f)),
+        fma(
+            -dq6,
+            fma(t201, t543, fma(t200, t542, t222_f)),
+            fma(-dq5, fma(t201, t625, fma(t200, t624, t221_f)), t225_f),
+        ),
+    );
+    let t867 = fma(-t848, t866, fma(-t842, t865, fma(-t835, t864, t226_f)));
+    let t227_f = fma(t112, t578, fma(t111, t577, fma(t110, t576, t109 * t575)));
+    let t228_f = fma(t16, t626, fma(t114, t580, fma(t113, t579, t227_f)));
+    let t229_f = fma(t161, t578, fma(t160, t577, fma(t159, t576, t158 * t575)));
+    let t230_f = fma(t26, t626, fma(t163, t580, fma(t162, t579, t229_f)));
+    let t231_f = fma(t149, t629, fma(t34, t628, fma(t30, t627, t230_f)));
+    let t232_f = fma(t211, t578, fma(t210, t577, fma(t209, t576, t208 * t575)));
+    let t233_f = fma(t38, t626, fma(t213, t580, fma(t212, t579, t232_f)));
+    let t234_f = fma(t199, t629, fma(t46, t628, fma(t42, t627, t233_f)));
+    let t235_f = fma(t261, t578, fma(t260, t577, fma(t259, t576, t258 * t575)));
+    let t236_f = fma(t37, t626, fma(t263, t580, fma(t262, t579, t235_f)));
+    let t237_f = fma(t249, t629, fma(t45, t628, fma(t41, t627, t236_f)));
+    let t238_f = fma(t249, t541, fma(t45, t540, fma(t41, t539, t37 * t538)));
+    let t239_f = fma(t249, t459, fma(t45, t458, fma(t41, t457, t37 * t456)));
+    let t240_f = fma(
+        -dq1,
+        t628,
+        fma(
+            -t1 * t6,
+            fma(p.g * t7, t94, t8 * t811),
+            fma(-t2, fma(t4, t825 + t826, t3 * t5 * (t819 + t820)), u[4]),
+        ),
+    );
+    let t241_f = fma(
+        -dq4,
+        fma(t201, t631, fma(t200, t630, t234_f)),
+        fma(
+            -dq3,
+            fma(t151, t631, fma(t150, t630, t231_f)),
+            fma(-dq2, fma(t104, t630, fma(t103, t629, fma(t15, t627, t228_f))), t240_f),
+        ),
+    );
+    let t242_f = fma(
+        -dq7,
+        fma(t251, t461, fma(t250, t460, t239_f)),
+        fma(
+            -dq6,
+            fma(t251, t543, fma(t250, t542, t238_f)),
+            fma(-dq5, fma(t251, t631, fma(t250, t630, t237_f)), t241_f),
+        ),
+    );
+    let t243_f = fma(-t849, t866, fma(-t843, t865, fma(-t836, t864, t242_f)));
+    let t868 = fma(-t854, t867, t243_f);
+    let t244_f = fma(t112, t496, fma(t111, t495, fma(t110, t494, t109 * t493)));
+    let t245_f = fma(t16, t544, fma(t114, t498, fma(t113, t497, t244_f)));
+    let t246_f = fma(t161, t496, fma(t160, t495, fma(t159, t494, t158 * t493)));
+    let t247_f = fma(t26, t544, fma(t163, t498, fma(t162, t497, t246_f)));
+    let t248_f = fma(t149, t547, fma(t34, t546, fma(t30, t545, t247_f)));
+    let t249_f = fma(t211, t496, fma(t210, t495, fma(t209, t494, t208 * t493)));
+    let t250_f = fma(t38, t544, fma(t213, t498, fma(t212, t497, t249_f)));
+    let t251_f = fma(t199, t547, fma(t46, t546, fma(t42, t545, t250_f)));
+    let t252_f = fma(t261, t496, fma(t260, t495, fma(t259, t494, t258 * t493)));
+    let t253_f = fma(t37, t544, fma(t263, t498, fma(t262, t497, t252_f)));
+    let t254_f = fma(t249, t547, fma(t45, t546, fma(t41, t545, t253_f)));
+    let t255_f = fma(t311, t496, fma(t310, t495, fma(t309, t494, t308 * t493)));
+    let t256_f = fma(t59, t544, fma(t313, t498, fma(t312, t497, t255_f)));
+    let t257_f = fma(t299, t547, fma(t65, t546, fma(t62, t545, t256_f)));
+    let t258_f = fma(t299, t459, fma(t65, t458, fma(t62, t457, t59 * t456)));
+    let t259_f = fma(
+        -dq1,
+        t546,
+        fma(
+            -t1,
+            fma(t6 * t7, t831, t5 * t830),
+            fma(
+                -t2,
+                fma(t4 * t8, t831, t3 * fma(t6, t830, t5 * t7 * (t813 + t814))),
+                u[5],
+            ),
+        ),
+    );
+    let t260_f = fma(
+        -dq4,
+        fma(t201, t549, fma(t200, t548, t251_f)),
+        fma(
+            -dq3,
+            fma(t151, t549, fma(t150, t548, t248_f)),
+            fma(-dq2, fma(t104, t548, fma(t103, t547, fma(t15, t545, t245_f))), t259_f),
+        ),
+    );
+    let t261_f = fma(
+        -dq7,
+        fma(t301, t461, fma(t300, t460, t258_f)),
+        fma(
+            -dq6,
+            fma(t301, t549, fma(t300, t548, t257_f)),
+            fma(-dq5, fma(t251, t549, fma(t250, t548, t254_f)), t260_f),
+        ),
+    );
+    let t262_f = fma(-t850, t866, fma(-t844, t865, fma(-t837, t864, t261_f)));
+    let t869 = fma(-t859, t868, fma(-t855, t867, t262_f));
+    let t263_f = fma(
+        -t839 * t845,
+        t845,
+        fma(-t809 * t838, t838, fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz)),
+    );
+    let t264_f = fma(
+        -t857 * t860,
+        t860,
+        fma(-t852 * t856, t856, fma(-t846 * t851, t851, t263_f)),
+    );
+    let t265_f = fma(t112, t414, fma(t111, t413, fma(t110, t412, t109 * t411)));
+    let t266_f = fma(t16, t462, fma(t114, t416, fma(t113, t415, t265_f)));
+    let t267_f = fma(t161, t414, fma(t160, t413, fma(t159, t412, t158 * t411)));
+    let t268_f = fma(t26, t462, fma(t163, t416, fma(t162, t415, t267_f)));
+    let t269_f = fma(t149, t465, fma(t34, t464, fma(t30, t463, t268_f)));
+    let t270_f = fma(t211, t414, fma(t210, t413, fma(t209, t412, t208 * t411)));
+    let t271_f = fma(t38, t462, fma(t213, t416, fma(t212, t415, t270_f)));
+    let t272_f = fma(t199, t465, fma(t46, t464, fma(t42, t463, t271_f)));
+    let t273_f = fma(t261, t414, fma(t260, t413, fma(t259, t412, t258 * t411)));
+    let t274_f = fma(t37, t462, fma(t263, t416, fma(t262, t415, t273_f)));
+    let t275_f = fma(t249, t465, fma(t45, t464, fma(t41, t463, t274_f)));
+    let t276_f = fma(t311, t414, fma(t310, t413, fma(t309, t412, t308 * t411)));
+    let t277_f = fma(t59, t462, fma(t313, t416, fma(t312, t415, t276_f)));
+    let t278_f = fma(t299, t465, fma(t65, t464, fma(t62, t463, t277_f)));
+    let t279_f = fma(
+        -dq1,
+        t464,
+        fma(
+            -t1,
+            fma(
+                p.g * p.m7 * t5 * t10,
+                t80,
+                t6 * fma(p.g * p.m7 * t8, t13 - t14, p.g * p.m7 * t7 * t9 * t80),
+            ),
+            fma(
+                -t2,
+                fma(
+                    t4,
+                    fma(p.g * p.m7 * t8 * t9, t80, p.g * p.m7 * t7 * t98),
+                    t3
+                        * fma(
+                            p.g * p.m7 * t6 * t10,
+                            t80,
+                            t5 * fma(p.g * p.m7 * t8, t98, p.g * p.m7 * t7 * t9 * t89),
+                        ),
+                ),
+                u[6],
+            ),
+        ),
+    );
+    let t280_f = fma(
+        -dq4,
+        fma(t201, t467, fma(t200, t466, t272_f)),
+        fma(
+            -dq3,
+            fma(t151, t467, fma(t150, t466, t269_f)),
+            fma(-dq2, fma(t104, t466, fma(t103, t465, fma(t15, t463, t266_f))), t279_f),
+        ),
+    );
+    let t281_f = fma(
+        -t838,
+        t864,
+        fma(
+            -dq6,
+            fma(t301, t467, fma(t300, t466, t278_f)),
+            fma(-dq5, fma(t251, t467, fma(t250, t466, t275_f)), t280_f),
+        ),
+    );
+    let t282_f = fma(-t856, t867, fma(-t851, t866, fma(-t845, t865, t281_f)));
+    let t870 = (1.0 / fma(-t861 * t863, t863, t264_f))
+        * fma(-t863, t869, fma(-t860, t868, t282_f));
+    let t871 = fma(-t863, t870, t862 * t869);
+    let t872 = fma(-t860, t870, fma(-t859, t871, t858 * t868));
+    let t873 = fma(-t856, t870, fma(-t855, t871, fma(-t854, t872, t853 * t867)));
+    let t283_f = fma(-t850, t871, fma(-t849, t872, fma(-t848, t873, t847 * t866)));
+    let t874 = fma(-t851, t870, t283_f);
+    let t284_f = fma(-t843, t872, fma(-t842, t873, fma(-t841, t874, t840 * t865)));
+    let t875 = fma(-t845, t870, fma(-t844, t871, t284_f));
+    let t285_f = fma(-t835, t873, fma(-t834, t874, fma(-t833, t875, t832 * t864)));
     [
         dq1,
         dq2,
@@ -5790,8 +7240,7 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         dq5,
         dq6,
         dq7,
-        t832 * t864 - t833 * t875 - t834 * t874 - t835 * t873 - t836 * t872 - t837 * t871
-            - t838 * t870,
+        fma(-t838, t870, fma(-t837, t871, fma(-t836, t872, t285_f))),
         t875,
         t874,
         t873,
@@ -5945,62 +7394,62 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t19 = -t2 * t15;
     let t20 = -t2;
     let t21 = -t1;
-    let t22 = t3 * t16 + t4 * t14;
-    let t23 = t3 * t14 - t4 * t16;
+    let t22 = fma(t4, t14, t3 * t16);
+    let t23 = fma(-t4, t16, t3 * t14);
     let t24 = -t17;
     let t25 = p.o3y * t17;
-    let t26 = t3 * t18 + t4 * t13;
-    let t27 = t3 * t13 - t4 * t18;
+    let t26 = fma(t4, t13, t3 * t18);
+    let t27 = fma(-t4, t18, t3 * t13);
     let t28 = -t19;
     let t29 = p.o3y * t19;
     let t30 = t3 * t20;
     let t31 = -t4 * t20;
     let t32 = -t21;
-    let t33 = p.o1z + p.o3y * t21;
-    let t34 = t5 * t22 + t6 * t24;
-    let t35 = t5 * t24 - t6 * t22;
+    let t33 = fma(p.o3y, t21, p.o1z);
+    let t34 = fma(t6, t24, t5 * t22);
+    let t35 = fma(-t6, t22, t5 * t24);
     let t36 = -t23;
-    let t37 = t25 + p.o4x * t22;
-    let t38 = t5 * t26 + t6 * t28;
-    let t39 = t5 * t28 - t6 * t26;
+    let t37 = fma(p.o4x, t22, t25);
+    let t38 = fma(t6, t28, t5 * t26);
+    let t39 = fma(-t6, t26, t5 * t28);
     let t40 = -t27;
-    let t41 = t29 + p.o4x * t26;
-    let t42 = t5 * t30 + t6 * t32;
-    let t43 = t5 * t32 - t6 * t30;
+    let t41 = fma(p.o4x, t26, t29);
+    let t42 = fma(t6, t32, t5 * t30);
+    let t43 = fma(-t6, t30, t5 * t32);
     let t44 = -t31;
-    let t45 = t33 + p.o4x * t30;
-    let t46 = t7 * t34 - t8 * t36;
-    let t47 = -t8 * t34 - t7 * t36;
-    let t48 = t37 + p.o5x * t34 + p.o5y * t35;
-    let t49 = t7 * t38 - t8 * t40;
-    let t50 = -t8 * t38 - t7 * t40;
-    let t51 = t41 + p.o5x * t38 + p.o5y * t39;
-    let t52 = t7 * t42 - t8 * t44;
-    let t53 = -t8 * t42 - t7 * t44;
-    let t54 = t45 + p.o5x * t42 + p.o5y * t43;
-    let t55 = t9 * t46 + t10 * t35;
-    let t56 = t9 * t35 - t10 * t46;
+    let t45 = fma(p.o4x, t30, t33);
+    let t46 = fma(-t8, t36, t7 * t34);
+    let t47 = fma(-t7, t36, -t8 * t34);
+    let t48 = fma(p.o5y, t35, fma(p.o5x, t34, t37));
+    let t49 = fma(-t8, t40, t7 * t38);
+    let t50 = fma(-t7, t40, -t8 * t38);
+    let t51 = fma(p.o5y, t39, fma(p.o5x, t38, t41));
+    let t52 = fma(-t8, t44, t7 * t42);
+    let t53 = fma(-t7, t44, -t8 * t42);
+    let t54 = fma(p.o5y, t43, fma(p.o5x, t42, t45));
+    let t55 = fma(t10, t35, t9 * t46);
+    let t56 = fma(-t10, t46, t9 * t35);
     let t57 = -t47;
-    let t58 = t9 * t49 + t10 * t39;
-    let t59 = t9 * t39 - t10 * t49;
+    let t58 = fma(t10, t39, t9 * t49);
+    let t59 = fma(-t10, t49, t9 * t39);
     let t60 = -t50;
-    let t61 = t9 * t52 + t10 * t43;
-    let t62 = t9 * t43 - t10 * t52;
+    let t61 = fma(t10, t43, t9 * t52);
+    let t62 = fma(-t10, t52, t9 * t43);
     let t63 = -t53;
-    let t64 = t11 * t55 + t12 * t57;
-    let t65 = t11 * t57 - t12 * t55;
+    let t64 = fma(t12, t57, t11 * t55);
+    let t65 = fma(-t12, t55, t11 * t57);
     let t66 = -t56;
-    let t67 = t48 + p.o7x * t55;
-    let t68 = t11 * t58 + t12 * t60;
-    let t69 = t11 * t60 - t12 * t58;
+    let t67 = fma(p.o7x, t55, t48);
+    let t68 = fma(t12, t60, t11 * t58);
+    let t69 = fma(-t12, t58, t11 * t60);
     let t70 = -t59;
-    let t71 = t51 + p.o7x * t58;
-    let t72 = t11 * t61 + t12 * t63;
-    let t73 = t11 * t63 - t12 * t61;
+    let t71 = fma(p.o7x, t58, t51);
+    let t72 = fma(t12, t63, t11 * t61);
+    let t73 = fma(-t12, t61, t11 * t63);
     let t74 = -t62;
-    let t75 = t54 + p.o7x * t61;
-    let t76 = p.c1x * t13 + p.c1y * t14;
-    let t77 = p.c1x * t15 + p.c1y * t13;
+    let t75 = fma(p.o7x, t61, t54);
+    let t76 = fma(p.c1y, t14, p.c1x * t13);
+    let t77 = fma(p.c1y, t13, p.c1x * t15);
     let t78 = p.o1z + p.c1z;
     let t79 = -p.o1z * t13;
     let t80 = p.o1z * t14;
@@ -6010,326 +7459,369 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t84 = dq2 * t80;
     let t85 = -dq1 * t13;
     let t86 = dq1 * t14;
-    let t87 = t13 * t81 - t14 * t82;
+    let t87 = fma(-t14, t82, t13 * t81);
     let t88 = -dq1 * t80;
     let t89 = dq1 * t79;
-    let t90 = t80 * t81 - t79 * t82 + t13 * t83 - t14 * t84;
-    let t91 = p.c2x * t16 + p.c2y * t17 + p.c2z * t14;
-    let t92 = p.c2x * t18 + p.c2y * t19 + p.c2z * t13;
-    let t93 = p.o1z + p.c2x * t20 + p.c2y * t21;
-    let t94 = p.i2xx * t16 + p.i2xy * t17 + p.i2xz * t14;
-    let t95 = p.i2xy * t16 + p.i2yy * t17 + p.i2yz * t14;
-    let t96 = p.i2xz * t16 + p.i2yz * t17 + p.i2zz * t14;
-    let t97 = p.i2xx * t18 + p.i2xy * t19 + p.i2xz * t13;
-    let t98 = p.i2xy * t18 + p.i2yy * t19 + p.i2yz * t13;
-    let t99 = t16 * t94 + t17 * t95 + t14 * t96;
-    let t100 = t18 * t94 + t19 * t95 + t13 * t96;
-    let t101 = t20 * t94 + t21 * t95;
-    let t102 = t18 * t97 + t19 * t98
-        + t13 * (p.i2xz * t18 + p.i2yz * t19 + p.i2zz * t13);
-    let t103 = t20 * t97 + t21 * t98;
-    let t104 = t20 * (p.i2xx * t20 + p.i2xy * t21) + t21 * (p.i2xy * t20 + p.i2yy * t21);
+    let t90 = fma(-t14, t84, fma(t13, t83, fma(-t79, t82, t80 * t81)));
+    let t91 = fma(p.c2z, t14, fma(p.c2y, t17, p.c2x * t16));
+    let t92 = fma(p.c2z, t13, fma(p.c2y, t19, p.c2x * t18));
+    let t93 = fma(p.c2y, t21, fma(p.c2x, t20, p.o1z));
+    let t94 = fma(p.i2xz, t14, fma(p.i2xy, t17, p.i2xx * t16));
+    let t95 = fma(p.i2yz, t14, fma(p.i2yy, t17, p.i2xy * t16));
+    let t96 = fma(p.i2zz, t14, fma(p.i2yz, t17, p.i2xz * t16));
+    let t97 = fma(p.i2xz, t13, fma(p.i2xy, t19, p.i2xx * t18));
+    let t98 = fma(p.i2yz, t13, fma(p.i2yy, t19, p.i2xy * t18));
+    let t99 = fma(t14, t96, fma(t17, t95, t16 * t94));
+    let t100 = fma(t13, t96, fma(t19, t95, t18 * t94));
+    let t101 = fma(t21, t95, t20 * t94);
+    let t102 = fma(
+        t13,
+        fma(p.i2zz, t13, fma(p.i2yz, t19, p.i2xz * t18)),
+        fma(t19, t98, t18 * t97),
+    );
+    let t103 = fma(t21, t98, t20 * t97);
+    let t104 = fma(
+        t21,
+        fma(p.i2yy, t21, p.i2xy * t20),
+        t20 * fma(p.i2xy, t21, p.i2xx * t20),
+    );
     let t105 = p.m2 * t91;
     let t106 = p.m2 * t92;
     let t107 = p.m2 * t93;
-    let t108 = p.m2 * (t91 * t91 + t92 * t92 + t93 * t93);
-    let t109 = t99 - t91 * t105 + t108;
-    let t110 = t100 - t92 * t105;
-    let t111 = t101 - t93 * t105;
-    let t112 = t102 + t108 - t92 * t106;
-    let t113 = t103 - t93 * t106;
-    let t114 = t104 + t108 - t93 * t107;
-    let t115 = t83 + t82 * t93 - dq1 * t92;
-    let t116 = t84 + dq1 * t91 - t81 * t93;
-    let t117 = t81 * t92 - t82 * t91;
+    let t108 = p.m2 * fma(t93, t93, fma(t92, t92, t91 * t91));
+    let t109 = fma(-t91, t105, t99) + t108;
+    let t110 = fma(-t92, t105, t100);
+    let t111 = fma(-t93, t105, t101);
+    let t112 = fma(-t92, t106, t102 + t108);
+    let t113 = fma(-t93, t106, t103);
+    let t114 = fma(-t93, t107, t104 + t108);
+    let t115 = fma(-dq1, t92, fma(t82, t93, t83));
+    let t116 = fma(-t81, t93, fma(dq1, t91, t84));
+    let t117 = fma(-t82, t91, t81 * t92);
     let t118 = t82 * t101;
     let t119 = dq1 * t100;
     let t120 = t81 * t103;
     let t121 = p.m2 * t115;
     let t122 = p.m2 * t116;
     let t123 = p.m2 * t117;
-    let t124 = p.m2 * (t91 * t115 + t92 * t116 + t93 * t117);
-    let t125 = t29 * t32 - t28 * t33;
-    let t126 = t24 * t33 - t25 * t32;
-    let t127 = t25 * t28 - t24 * t29;
-    let t128 = t81 + dq3 * t24;
-    let t129 = t82 + dq3 * t28;
-    let t130 = dq1 + dq3 * t32;
-    let t131 = t83 + dq3 * t125;
-    let t132 = t84 + dq3 * t126;
+    let t124 = p.m2 * fma(t93, t117, fma(t92, t116, t91 * t115));
+    let t125 = fma(-t28, t33, t29 * t32);
+    let t126 = fma(-t25, t32, t24 * t33);
+    let t127 = fma(-t24, t29, t25 * t28);
+    let t128 = fma(dq3, t24, t81);
+    let t129 = fma(dq3, t28, t82);
+    let t130 = fma(dq3, t32, dq1);
+    let t131 = fma(dq3, t125, t83);
+    let t132 = fma(dq3, t126, t84);
     let t133 = dq3 * t127;
-    let t134 = t32 * t129 - t28 * t130;
-    let t135 = t24 * t130 - t32 * t128;
-    let t136 = t28 * t128 - t24 * t129;
-    let t137 = t127 * t129 - t126 * t130 + t32 * t132 - t28 * t133;
-    let t138 = t125 * t130 - t127 * t128 + t24 * t133 - t32 * t131;
-    let t139 = t126 * t128 - t125 * t129 + t28 * t131 - t24 * t132;
-    let t140 = t25 + p.c3x * t22 + p.c3y * t23 + p.c3z * t24;
-    let t141 = t29 + p.c3x * t26 + p.c3y * t27 + p.c3z * t28;
-    let t142 = t33 + p.c3x * t30 + p.c3y * t31 + p.c3z * t32;
-    let t143 = p.i3xx * t22 + p.i3xy * t23 + p.i3xz * t24;
-    let t144 = p.i3xy * t22 + p.i3yy * t23 + p.i3yz * t24;
-    let t145 = p.i3xz * t22 + p.i3yz * t23 + p.i3zz * t24;
-    let t146 = p.i3xx * t26 + p.i3xy * t27 + p.i3xz * t28;
-    let t147 = p.i3xy * t26 + p.i3yy * t27 + p.i3yz * t28;
-    let t148 = p.i3xz * t26 + p.i3yz * t27 + p.i3zz * t28;
-    let t149 = t22 * t143 + t23 * t144 + t24 * t145;
-    let t150 = t26 * t143 + t27 * t144 + t28 * t145;
-    let t151 = t30 * t143 + t31 * t144 + t32 * t145;
-    let t152 = t26 * t146 + t27 * t147 + t28 * t148;
-    let t153 = t30 * t146 + t31 * t147 + t32 * t148;
-    let t154 = t30 * (p.i3xx * t30 + p.i3xy * t31 + p.i3xz * t32)
-        + t31 * (p.i3xy * t30 + p.i3yy * t31 + p.i3yz * t32)
-        + t32 * (p.i3xz * t30 + p.i3yz * t31 + p.i3zz * t32);
+    let t134 = fma(-t28, t130, t32 * t129);
+    let t135 = fma(-t32, t128, t24 * t130);
+    let t136 = fma(-t24, t129, t28 * t128);
+    let t137 = fma(-t28, t133, fma(t32, t132, fma(-t126, t130, t127 * t129)));
+    let t138 = fma(-t32, t131, fma(t24, t133, fma(-t127, t128, t125 * t130)));
+    let t139 = fma(-t24, t132, fma(t28, t131, fma(-t125, t129, t126 * t128)));
+    let t140 = fma(p.c3z, t24, fma(p.c3y, t23, fma(p.c3x, t22, t25)));
+    let t141 = fma(p.c3z, t28, fma(p.c3y, t27, fma(p.c3x, t26, t29)));
+    let t142 = fma(p.c3z, t32, fma(p.c3y, t31, fma(p.c3x, t30, t33)));
+    let t143 = fma(p.i3xz, t24, fma(p.i3xy, t23, p.i3xx * t22));
+    let t144 = fma(p.i3yz, t24, fma(p.i3yy, t23, p.i3xy * t22));
+    let t145 = fma(p.i3zz, t24, fma(p.i3yz, t23, p.i3xz * t22));
+    let t146 = fma(p.i3xz, t28, fma(p.i3xy, t27, p.i3xx * t26));
+    let t147 = fma(p.i3yz, t28, fma(p.i3yy, t27, p.i3xy * t26));
+    let t148 = fma(p.i3zz, t28, fma(p.i3yz, t27, p.i3xz * t26));
+    let t149 = fma(t24, t145, fma(t23, t144, t22 * t143));
+    let t150 = fma(t28, t145, fma(t27, t144, t26 * t143));
+    let t151 = fma(t32, t145, fma(t31, t144, t30 * t143));
+    let t152 = fma(t28, t148, fma(t27, t147, t26 * t146));
+    let t153 = fma(t32, t148, fma(t31, t147, t30 * t146));
+    let t154 = fma(
+        t32,
+        fma(p.i3zz, t32, fma(p.i3yz, t31, p.i3xz * t30)),
+        fma(
+            t31,
+            fma(p.i3yz, t32, fma(p.i3yy, t31, p.i3xy * t30)),
+            t30 * fma(p.i3xz, t32, fma(p.i3xy, t31, p.i3xx * t30)),
+        ),
+    );
     let t155 = p.m3 * t140;
     let t156 = p.m3 * t141;
     let t157 = p.m3 * t142;
-    let t158 = p.m3 * (t140 * t140 + t141 * t141 + t142 * t142);
-    let t159 = t149 - t140 * t155 + t158;
-    let t160 = t150 - t141 * t155;
-    let t161 = t151 - t142 * t155;
-    let t162 = t152 + t158 - t141 * t156;
-    let t163 = t153 - t142 * t156;
-    let t164 = t154 + t158 - t142 * t157;
-    let t165 = t131 + t129 * t142 - t130 * t141;
-    let t166 = t132 + t130 * t140 - t128 * t142;
-    let t167 = t133 + t128 * t141 - t129 * t140;
+    let t158 = p.m3 * fma(t142, t142, fma(t141, t141, t140 * t140));
+    let t159 = fma(-t140, t155, t149) + t158;
+    let t160 = fma(-t141, t155, t150);
+    let t161 = fma(-t142, t155, t151);
+    let t162 = fma(-t141, t156, t152 + t158);
+    let t163 = fma(-t142, t156, t153);
+    let t164 = fma(-t142, t157, t154 + t158);
+    let t165 = fma(-t130, t141, fma(t129, t142, t131));
+    let t166 = fma(-t128, t142, fma(t130, t140, t132));
+    let t167 = fma(-t129, t140, fma(t128, t141, t133));
     let t168 = t129 * t151;
     let t169 = t130 * t150;
     let t170 = t128 * t153;
     let t171 = p.m3 * t165;
     let t172 = p.m3 * t166;
     let t173 = p.m3 * t167;
-    let t174 = p.m3 * (t140 * t165 + t141 * t166 + t142 * t167);
-    let t175 = t41 * t44 - t40 * t45;
-    let t176 = t36 * t45 - t37 * t44;
-    let t177 = t37 * t40 - t36 * t41;
-    let t178 = t128 + dq4 * t36;
-    let t179 = t129 + dq4 * t40;
-    let t180 = t130 + dq4 * t44;
-    let t181 = t131 + dq4 * t175;
-    let t182 = t132 + dq4 * t176;
-    let t183 = t133 + dq4 * t177;
-    let t184 = t44 * t179 - t40 * t180;
-    let t185 = t36 * t180 - t44 * t178;
-    let t186 = t40 * t178 - t36 * t179;
-    let t187 = t177 * t179 - t176 * t180 + t44 * t182 - t40 * t183;
-    let t188 = t175 * t180 - t177 * t178 + t36 * t183 - t44 * t181;
-    let t189 = t176 * t178 - t175 * t179 + t40 * t181 - t36 * t182;
-    let t190 = t37 + p.c4x * t34 + p.c4y * t35 + p.c4z * t36;
-    let t191 = t41 + p.c4x * t38 + p.c4y * t39 + p.c4z * t40;
-    let t192 = t45 + p.c4x * t42 + p.c4y * t43 + p.c4z * t44;
-    let t193 = p.i4xx * t34 + p.i4xy * t35 + p.i4xz * t36;
-    let t194 = p.i4xy * t34 + p.i4yy * t35 + p.i4yz * t36;
-    let t195 = p.i4xz * t34 + p.i4yz * t35 + p.i4zz * t36;
-    let t196 = p.i4xx * t38 + p.i4xy * t39 + p.i4xz * t40;
-    let t197 = p.i4xy * t38 + p.i4yy * t39 + p.i4yz * t40;
-    let t198 = p.i4xz * t38 + p.i4yz * t39 + p.i4zz * t40;
-    let t199 = t34 * t193 + t35 * t194 + t36 * t195;
-    let t200 = t38 * t193 + t39 * t194 + t40 * t195;
-    let t201 = t42 * t193 + t43 * t194 + t44 * t195;
-    let t202 = t38 * t196 + t39 * t197 + t40 * t198;
-    let t203 = t42 * t196 + t43 * t197 + t44 * t198;
-    let t204 = t42 * (p.i4xx * t42 + p.i4xy * t43 + p.i4xz * t44)
-        + t43 * (p.i4xy * t42 + p.i4yy * t43 + p.i4yz * t44)
-        + t44 * (p.i4xz * t42 + p.i4yz * t43 + p.i4zz * t44);
+    let t174 = p.m3 * fma(t142, t167, fma(t141, t166, t140 * t165));
+    let t175 = fma(-t40, t45, t41 * t44);
+    let t176 = fma(-t37, t44, t36 * t45);
+    let t177 = fma(-t36, t41, t37 * t40);
+    let t178 = fma(dq4, t36, t128);
+    let t179 = fma(dq4, t40, t129);
+    let t180 = fma(dq4, t44, t130);
+    let t181 = fma(dq4, t175, t131);
+    let t182 = fma(dq4, t176, t132);
+    let t183 = fma(dq4, t177, t133);
+    let t184 = fma(-t40, t180, t44 * t179);
+    let t185 = fma(-t44, t178, t36 * t180);
+    let t186 = fma(-t36, t179, t40 * t178);
+    let t187 = fma(-t40, t183, fma(t44, t182, fma(-t176, t180, t177 * t179)));
+    let t188 = fma(-t44, t181, fma(t36, t183, fma(-t177, t178, t175 * t180)));
+    let t189 = fma(-t36, t182, fma(t40, t181, fma(-t175, t179, t176 * t178)));
+    let t190 = fma(p.c4z, t36, fma(p.c4y, t35, fma(p.c4x, t34, t37)));
+    let t191 = fma(p.c4z, t40, fma(p.c4y, t39, fma(p.c4x, t38, t41)));
+    let t192 = fma(p.c4z, t44, fma(p.c4y, t43, fma(p.c4x, t42, t45)));
+    let t193 = fma(p.i4xz, t36, fma(p.i4xy, t35, p.i4xx * t34));
+    let t194 = fma(p.i4yz, t36, fma(p.i4yy, t35, p.i4xy * t34));
+    let t195 = fma(p.i4zz, t36, fma(p.i4yz, t35, p.i4xz * t34));
+    let t196 = fma(p.i4xz, t40, fma(p.i4xy, t39, p.i4xx * t38));
+    let t197 = fma(p.i4yz, t40, fma(p.i4yy, t39, p.i4xy * t38));
+    let t198 = fma(p.i4zz, t40, fma(p.i4yz, t39, p.i4xz * t38));
+    let t199 = fma(t36, t195, fma(t35, t194, t34 * t193));
+    let t200 = fma(t40, t195, fma(t39, t194, t38 * t193));
+    let t201 = fma(t44, t195, fma(t43, t194, t42 * t193));
+    let t202 = fma(t40, t198, fma(t39, t197, t38 * t196));
+    let t203 = fma(t44, t198, fma(t43, t197, t42 * t196));
+    let t204 = fma(
+        t44,
+        fma(p.i4zz, t44, fma(p.i4yz, t43, p.i4xz * t42)),
+        fma(
+            t43,
+            fma(p.i4yz, t44, fma(p.i4yy, t43, p.i4xy * t42)),
+            t42 * fma(p.i4xz, t44, fma(p.i4xy, t43, p.i4xx * t42)),
+        ),
+    );
     let t205 = p.m4 * t190;
     let t206 = p.m4 * t191;
     let t207 = p.m4 * t192;
-    let t208 = p.m4 * (t190 * t190 + t191 * t191 + t192 * t192);
-    let t209 = t199 - t190 * t205 + t208;
-    let t210 = t200 - t191 * t205;
-    let t211 = t201 - t192 * t205;
-    let t212 = t202 + t208 - t191 * t206;
-    let t213 = t203 - t192 * t206;
-    let t214 = t204 + t208 - t192 * t207;
-    let t215 = t181 + t179 * t192 - t180 * t191;
-    let t216 = t182 + t180 * t190 - t178 * t192;
-    let t217 = t183 + t178 * t191 - t179 * t190;
+    let t208 = p.m4 * fma(t192, t192, fma(t191, t191, t190 * t190));
+    let t209 = fma(-t190, t205, t199) + t208;
+    let t210 = fma(-t191, t205, t200);
+    let t211 = fma(-t192, t205, t201);
+    let t212 = fma(-t191, t206, t202 + t208);
+    let t213 = fma(-t192, t206, t203);
+    let t214 = fma(-t192, t207, t204 + t208);
+    let t215 = fma(-t180, t191, fma(t179, t192, t181));
+    let t216 = fma(-t178, t192, fma(t180, t190, t182));
+    let t217 = fma(-t179, t190, fma(t178, t191, t183));
     let t218 = t179 * t201;
     let t219 = t180 * t200;
     let t220 = t178 * t203;
     let t221 = p.m4 * t215;
     let t222 = p.m4 * t216;
     let t223 = p.m4 * t217;
-    let t224 = p.m4 * (t190 * t215 + t191 * t216 + t192 * t217);
-    let t225 = t43 * t51 - t39 * t54;
-    let t226 = t35 * t54 - t43 * t48;
-    let t227 = t39 * t48 - t35 * t51;
-    let t228 = t178 + dq5 * t35;
-    let t229 = t179 + dq5 * t39;
-    let t230 = t180 + dq5 * t43;
-    let t231 = t181 + dq5 * t225;
-    let t232 = t182 + dq5 * t226;
-    let t233 = t183 + dq5 * t227;
-    let t234 = t43 * t229 - t39 * t230;
-    let t235 = t35 * t230 - t43 * t228;
-    let t236 = t39 * t228 - t35 * t229;
-    let t237 = t227 * t229 - t226 * t230 + t43 * t232 - t39 * t233;
-    let t238 = t225 * t230 - t227 * t228 + t35 * t233 - t43 * t231;
-    let t239 = t226 * t228 - t225 * t229 + t39 * t231 - t35 * t232;
-    let t240 = t48 + p.c5x * t46 + p.c5y * t47 + p.c5z * t35;
-    let t241 = t51 + p.c5x * t49 + p.c5y * t50 + p.c5z * t39;
-    let t242 = t54 + p.c5x * t52 + p.c5y * t53 + p.c5z * t43;
-    let t243 = p.i5xx * t46 + p.i5xy * t47 + p.i5xz * t35;
-    let t244 = p.i5xy * t46 + p.i5yy * t47 + p.i5yz * t35;
-    let t245 = p.i5xz * t46 + p.i5yz * t47 + p.i5zz * t35;
-    let t246 = p.i5xx * t49 + p.i5xy * t50 + p.i5xz * t39;
-    let t247 = p.i5xy * t49 + p.i5yy * t50 + p.i5yz * t39;
-    let t248 = p.i5xz * t49 + p.i5yz * t50 + p.i5zz * t39;
-    let t249 = t46 * t243 + t47 * t244 + t35 * t245;
-    let t250 = t49 * t243 + t50 * t244 + t39 * t245;
-    let t251 = t52 * t243 + t53 * t244 + t43 * t245;
-    let t252 = t49 * t246 + t50 * t247 + t39 * t248;
-    let t253 = t52 * t246 + t53 * t247 + t43 * t248;
-    let t254 = t52 * (p.i5xx * t52 + p.i5xy * t53 + p.i5xz * t43)
-        + t53 * (p.i5xy * t52 + p.i5yy * t53 + p.i5yz * t43)
-        + t43 * (p.i5xz * t52 + p.i5yz * t53 + p.i5zz * t43);
+    let t224 = p.m4 * fma(t192, t217, fma(t191, t216, t190 * t215));
+    let t225 = fma(-t39, t54, t43 * t51);
+    let t226 = fma(-t43, t48, t35 * t54);
+    let t227 = fma(-t35, t51, t39 * t48);
+    let t228 = fma(dq5, t35, t178);
+    let t229 = fma(dq5, t39, t179);
+    let t230 = fma(dq5, t43, t180);
+    let t231 = fma(dq5, t225, t181);
+    let t232 = fma(dq5, t226, t182);
+    let t233 = fma(dq5, t227, t183);
+    let t234 = fma(-t39, t230, t43 * t229);
+    let t235 = fma(-t43, t228, t35 * t230);
+    let t236 = fma(-t35, t229, t39 * t228);
+    let t237 = fma(-t39, t233, fma(t43, t232, fma(-t226, t230, t227 * t229)));
+    let t238 = fma(-t43, t231, fma(t35, t233, fma(-t227, t228, t225 * t230)));
+    let t239 = fma(-t35, t232, fma(t39, t231, fma(-t225, t229, t226 * t228)));
+    let t240 = fma(p.c5z, t35, fma(p.c5y, t47, fma(p.c5x, t46, t48)));
+    let t241 = fma(p.c5z, t39, fma(p.c5y, t50, fma(p.c5x, t49, t51)));
+    let t242 = fma(p.c5z, t43, fma(p.c5y, t53, fma(p.c5x, t52, t54)));
+    let t243 = fma(p.i5xz, t35, fma(p.i5xy, t47, p.i5xx * t46));
+    let t244 = fma(p.i5yz, t35, fma(p.i5yy, t47, p.i5xy * t46));
+    let t245 = fma(p.i5zz, t35, fma(p.i5yz, t47, p.i5xz * t46));
+    let t246 = fma(p.i5xz, t39, fma(p.i5xy, t50, p.i5xx * t49));
+    let t247 = fma(p.i5yz, t39, fma(p.i5yy, t50, p.i5xy * t49));
+    let t248 = fma(p.i5zz, t39, fma(p.i5yz, t50, p.i5xz * t49));
+    let t249 = fma(t35, t245, fma(t47, t244, t46 * t243));
+    let t250 = fma(t39, t245, fma(t50, t244, t49 * t243));
+    let t251 = fma(t43, t245, fma(t53, t244, t52 * t243));
+    let t252 = fma(t39, t248, fma(t50, t247, t49 * t246));
+    let t253 = fma(t43, t248, fma(t53, t247, t52 * t246));
+    let t254 = fma(
+        t43,
+        fma(p.i5zz, t43, fma(p.i5yz, t53, p.i5xz * t52)),
+        fma(
+            t53,
+            fma(p.i5yz, t43, fma(p.i5yy, t53, p.i5xy * t52)),
+            t52 * fma(p.i5xz, t43, fma(p.i5xy, t53, p.i5xx * t52)),
+        ),
+    );
     let t255 = p.m5 * t240;
     let t256 = p.m5 * t241;
     let t257 = p.m5 * t242;
-    let t258 = p.m5 * (t240 * t240 + t241 * t241 + t242 * t242);
-    let t259 = t249 - t240 * t255 + t258;
-    let t260 = t250 - t241 * t255;
-    let t261 = t251 - t242 * t255;
-    let t262 = t252 + t258 - t241 * t256;
-    let t263 = t253 - t242 * t256;
-    let t264 = t254 + t258 - t242 * t257;
-    let t265 = t231 + t229 * t242 - t230 * t241;
-    let t266 = t232 + t230 * t240 - t228 * t242;
-    let t267 = t233 + t228 * t241 - t229 * t240;
+    let t258 = p.m5 * fma(t242, t242, fma(t241, t241, t240 * t240));
+    let t259 = fma(-t240, t255, t249) + t258;
+    let t260 = fma(-t241, t255, t250);
+    let t261 = fma(-t242, t255, t251);
+    let t262 = fma(-t241, t256, t252 + t258);
+    let t263 = fma(-t242, t256, t253);
+    let t264 = fma(-t242, t257, t254 + t258);
+    let t265 = fma(-t230, t241, fma(t229, t242, t231));
+    let t266 = fma(-t228, t242, fma(t230, t240, t232));
+    let t267 = fma(-t229, t240, fma(t228, t241, t233));
     let t268 = t229 * t251;
     let t269 = t230 * t250;
     let t270 = t228 * t253;
     let t271 = p.m5 * t265;
     let t272 = p.m5 * t266;
     let t273 = p.m5 * t267;
-    let t274 = p.m5 * (t240 * t265 + t241 * t266 + t242 * t267);
-    let t275 = t51 * t63 - t54 * t60;
-    let t276 = t54 * t57 - t48 * t63;
-    let t277 = t48 * t60 - t51 * t57;
-    let t278 = t228 + dq6 * t57;
-    let t279 = t229 + dq6 * t60;
-    let t280 = t230 + dq6 * t63;
-    let t281 = t231 + dq6 * t275;
-    let t282 = t232 + dq6 * t276;
-    let t283 = t233 + dq6 * t277;
-    let t284 = t63 * t279 - t60 * t280;
-    let t285 = t57 * t280 - t63 * t278;
-    let t286 = t60 * t278 - t57 * t279;
-    let t287 = t277 * t279 - t276 * t280 + t63 * t282 - t60 * t283;
-    let t288 = t275 * t280 - t277 * t278 + t57 * t283 - t63 * t281;
-    let t289 = t276 * t278 - t275 * t279 + t60 * t281 - t57 * t282;
-    let t290 = t48 + p.c6x * t55 + p.c6y * t56 + p.c6z * t57;
-    let t291 = t51 + p.c6x * t58 + p.c6y * t59 + p.c6z * t60;
-    let t292 = t54 + p.c6x * t61 + p.c6y * t62 + p.c6z * t63;
-    let t293 = p.i6xx * t55 + p.i6xy * t56 + p.i6xz * t57;
-    let t294 = p.i6xy * t55 + p.i6yy * t56 + p.i6yz * t57;
-    let t295 = p.i6xz * t55 + p.i6yz * t56 + p.i6zz * t57;
-    let t296 = p.i6xx * t58 + p.i6xy * t59 + p.i6xz * t60;
-    let t297 = p.i6xy * t58 + p.i6yy * t59 + p.i6yz * t60;
-    let t298 = p.i6xz * t58 + p.i6yz * t59 + p.i6zz * t60;
-    let t299 = t55 * t293 + t56 * t294 + t57 * t295;
-    let t300 = t58 * t293 + t59 * t294 + t60 * t295;
-    let t301 = t61 * t293 + t62 * t294 + t63 * t295;
-    let t302 = t58 * t296 + t59 * t297 + t60 * t298;
-    let t303 = t61 * t296 + t62 * t297 + t63 * t298;
-    let t304 = t61 * (p.i6xx * t61 + p.i6xy * t62 + p.i6xz * t63)
-        + t62 * (p.i6xy * t61 + p.i6yy * t62 + p.i6yz * t63)
-        + t63 * (p.i6xz * t61 + p.i6yz * t62 + p.i6zz * t63);
+    let t274 = p.m5 * fma(t242, t267, fma(t241, t266, t240 * t265));
+    let t275 = fma(-t54, t60, t51 * t63);
+    let t276 = fma(-t48, t63, t54 * t57);
+    let t277 = fma(-t51, t57, t48 * t60);
+    let t278 = fma(dq6, t57, t228);
+    let t279 = fma(dq6, t60, t229);
+    let t280 = fma(dq6, t63, t230);
+    let t281 = fma(dq6, t275, t231);
+    let t282 = fma(dq6, t276, t232);
+    let t283 = fma(dq6, t277, t233);
+    let t284 = fma(-t60, t280, t63 * t279);
+    let t285 = fma(-t63, t278, t57 * t280);
+    let t286 = fma(-t57, t279, t60 * t278);
+    let t287 = fma(-t60, t283, fma(t63, t282, fma(-t276, t280, t277 * t279)));
+    let t288 = fma(-t63, t281, fma(t57, t283, fma(-t277, t278, t275 * t280)));
+    let t289 = fma(-t57, t282, fma(t60, t281, fma(-t275, t279, t276 * t278)));
+    let t290 = fma(p.c6z, t57, fma(p.c6y, t56, fma(p.c6x, t55, t48)));
+    let t291 = fma(p.c6z, t60, fma(p.c6y, t59, fma(p.c6x, t58, t51)));
+    let t292 = fma(p.c6z, t63, fma(p.c6y, t62, fma(p.c6x, t61, t54)));
+    let t293 = fma(p.i6xz, t57, fma(p.i6xy, t56, p.i6xx * t55));
+    let t294 = fma(p.i6yz, t57, fma(p.i6yy, t56, p.i6xy * t55));
+    let t295 = fma(p.i6zz, t57, fma(p.i6yz, t56, p.i6xz * t55));
+    let t296 = fma(p.i6xz, t60, fma(p.i6xy, t59, p.i6xx * t58));
+    let t297 = fma(p.i6yz, t60, fma(p.i6yy, t59, p.i6xy * t58));
+    let t298 = fma(p.i6zz, t60, fma(p.i6yz, t59, p.i6xz * t58));
+    let t299 = fma(t57, t295, fma(t56, t294, t55 * t293));
+    let t300 = fma(t60, t295, fma(t59, t294, t58 * t293));
+    let t301 = fma(t63, t295, fma(t62, t294, t61 * t293));
+    let t302 = fma(t60, t298, fma(t59, t297, t58 * t296));
+    let t303 = fma(t63, t298, fma(t62, t297, t61 * t296));
+    let t304 = fma(
+        t63,
+        fma(p.i6zz, t63, fma(p.i6yz, t62, p.i6xz * t61)),
+        fma(
+            t62,
+            fma(p.i6yz, t63, fma(p.i6yy, t62, p.i6xy * t61)),
+            t61 * fma(p.i6xz, t63, fma(p.i6xy, t62, p.i6xx * t61)),
+        ),
+    );
     let t305 = p.m6 * t290;
     let t306 = p.m6 * t291;
     let t307 = p.m6 * t292;
-    let t308 = p.m6 * (t290 * t290 + t291 * t291 + t292 * t292);
-    let t309 = t299 - t290 * t305 + t308;
-    let t310 = t300 - t291 * t305;
-    let t311 = t301 - t292 * t305;
-    let t312 = t302 + t308 - t291 * t306;
-    let t313 = t303 - t292 * t306;
-    let t314 = t304 + t308 - t292 * t307;
-    let t315 = t281 + t279 * t292 - t280 * t291;
-    let t316 = t282 + t280 * t290 - t278 * t292;
-    let t317 = t283 + t278 * t291 - t279 * t290;
+    let t308 = p.m6 * fma(t292, t292, fma(t291, t291, t290 * t290));
+    let t309 = fma(-t290, t305, t299) + t308;
+    let t310 = fma(-t291, t305, t300);
+    let t311 = fma(-t292, t305, t301);
+    let t312 = fma(-t291, t306, t302 + t308);
+    let t313 = fma(-t292, t306, t303);
+    let t314 = fma(-t292, t307, t304 + t308);
+    let t315 = fma(-t280, t291, fma(t279, t292, t281));
+    let t316 = fma(-t278, t292, fma(t280, t290, t282));
+    let t317 = fma(-t279, t290, fma(t278, t291, t283));
     let t318 = t279 * t301;
     let t319 = t280 * t300;
     let t320 = t278 * t303;
     let t321 = p.m6 * t315;
     let t322 = p.m6 * t316;
     let t323 = p.m6 * t317;
-    let t324 = p.m6 * (t290 * t315 + t291 * t316 + t292 * t317);
-    let t325 = t71 * t74 - t70 * t75;
-    let t326 = t66 * t75 - t67 * t74;
-    let t327 = t67 * t70 - t66 * t71;
-    let t328 = t278 + dq7 * t66;
-    let t329 = t279 + dq7 * t70;
-    let t330 = t280 + dq7 * t74;
-    let t331 = t281 + dq7 * t325;
-    let t332 = t282 + dq7 * t326;
-    let t333 = t283 + dq7 * t327;
-    let t334 = t74 * t329 - t70 * t330;
-    let t335 = t66 * t330 - t74 * t328;
-    let t336 = t70 * t328 - t66 * t329;
-    let t337 = t327 * t329 - t326 * t330 + t74 * t332 - t70 * t333;
-    let t338 = t325 * t330 - t327 * t328 + t66 * t333 - t74 * t331;
-    let t339 = t326 * t328 - t325 * t329 + t70 * t331 - t66 * t332;
-    let t340 = t67 + p.c7x * t64 + p.c7y * t65 + p.c7z * t66;
-    let t341 = t71 + p.c7x * t68 + p.c7y * t69 + p.c7z * t70;
-    let t342 = t75 + p.c7x * t72 + p.c7y * t73 + p.c7z * t74;
-    let t343 = p.i7xx * t64 + p.i7xy * t65 + p.i7xz * t66;
-    let t344 = p.i7xy * t64 + p.i7yy * t65 + p.i7yz * t66;
-    let t345 = p.i7xz * t64 + p.i7yz * t65 + p.i7zz * t66;
-    let t346 = p.i7xx * t68 + p.i7xy * t69 + p.i7xz * t70;
-    let t347 = p.i7xy * t68 + p.i7yy * t69 + p.i7yz * t70;
-    let t348 = p.i7xz * t68 + p.i7yz * t69 + p.i7zz * t70;
-    let t349 = t64 * t343 + t65 * t344 + t66 * t345;
-    let t350 = t68 * t343 + t69 * t344 + t70 * t345;
-    let t351 = t72 * t343 + t73 * t344 + t74 * t345;
-    let t352 = t68 * t346 + t69 * t347 + t70 * t348;
-    let t353 = t72 * t346 + t73 * t347 + t74 * t348;
-    let t354 = t72 * (p.i7xx * t72 + p.i7xy * t73 + p.i7xz * t74)
-        + t73 * (p.i7xy * t72 + p.i7yy * t73 + p.i7yz * t74)
-        + t74 * (p.i7xz * t72 + p.i7yz * t73 + p.i7zz * t74);
+    let t324 = p.m6 * fma(t292, t317, fma(t291, t316, t290 * t315));
+    let t325 = fma(-t70, t75, t71 * t74);
+    let t326 = fma(-t67, t74, t66 * t75);
+    let t327 = fma(-t66, t71, t67 * t70);
+    let t328 = fma(dq7, t66, t278);
+    let t329 = fma(dq7, t70, t279);
+    let t330 = fma(dq7, t74, t280);
+    let t331 = fma(dq7, t325, t281);
+    let t332 = fma(dq7, t326, t282);
+    let t333 = fma(dq7, t327, t283);
+    let t334 = fma(-t70, t330, t74 * t329);
+    let t335 = fma(-t74, t328, t66 * t330);
+    let t336 = fma(-t66, t329, t70 * t328);
+    let t337 = fma(-t70, t333, fma(t74, t332, fma(-t326, t330, t327 * t329)));
+    let t338 = fma(-t74, t331, fma(t66, t333, fma(-t327, t328, t325 * t330)));
+    let t339 = fma(-t66, t332, fma(t70, t331, fma(-t325, t329, t326 * t328)));
+    let t340 = fma(p.c7z, t66, fma(p.c7y, t65, fma(p.c7x, t64, t67)));
+    let t341 = fma(p.c7z, t70, fma(p.c7y, t69, fma(p.c7x, t68, t71)));
+    let t342 = fma(p.c7z, t74, fma(p.c7y, t73, fma(p.c7x, t72, t75)));
+    let t343 = fma(p.i7xz, t66, fma(p.i7xy, t65, p.i7xx * t64));
+    let t344 = fma(p.i7yz, t66, fma(p.i7yy, t65, p.i7xy * t64));
+    let t345 = fma(p.i7zz, t66, fma(p.i7yz, t65, p.i7xz * t64));
+    let t346 = fma(p.i7xz, t70, fma(p.i7xy, t69, p.i7xx * t68));
+    let t347 = fma(p.i7yz, t70, fma(p.i7yy, t69, p.i7xy * t68));
+    let t348 = fma(p.i7zz, t70, fma(p.i7yz, t69, p.i7xz * t68));
+    let t349 = fma(t66, t345, fma(t65, t344, t64 * t343));
+    let t350 = fma(t70, t345, fma(t69, t344, t68 * t343));
+    let t351 = fma(t74, t345, fma(t73, t344, t72 * t343));
+    let t352 = fma(t70, t348, fma(t69, t347, t68 * t346));
+    let t353 = fma(t74, t348, fma(t73, t347, t72 * t346));
+    let t354 = fma(
+        t74,
+        fma(p.i7zz, t74, fma(p.i7yz, t73, p.i7xz * t72)),
+        fma(
+            t73,
+            fma(p.i7yz, t74, fma(p.i7yy, t73, p.i7xy * t72)),
+            t72 * fma(p.i7xz, t74, fma(p.i7xy, t73, p.i7xx * t72)),
+        ),
+    );
     let t355 = p.m7 * t340;
     let t356 = p.m7 * t341;
     let t357 = p.m7 * t342;
-    let t358 = p.m7 * (t340 * t340 + t341 * t341 + t342 * t342);
-    let t359 = t349 - t340 * t355 + t358;
-    let t360 = t350 - t341 * t355;
-    let t361 = t351 - t342 * t355;
-    let t362 = t352 + t358 - t341 * t356;
-    let t363 = t353 - t342 * t356;
-    let t364 = t354 + t358 - t342 * t357;
-    let t365 = t331 + t329 * t342 - t330 * t341;
-    let t366 = t332 + t330 * t340 - t328 * t342;
-    let t367 = t333 + t328 * t341 - t329 * t340;
+    let t358 = p.m7 * fma(t342, t342, fma(t341, t341, t340 * t340));
+    let t359 = fma(-t340, t355, t349) + t358;
+    let t360 = fma(-t341, t355, t350);
+    let t361 = fma(-t342, t355, t351);
+    let t362 = fma(-t341, t356, t352 + t358);
+    let t363 = fma(-t342, t356, t353);
+    let t364 = fma(-t342, t357, t354 + t358);
+    let t365 = fma(-t330, t341, fma(t329, t342, t331));
+    let t366 = fma(-t328, t342, fma(t330, t340, t332));
+    let t367 = fma(-t329, t340, fma(t328, t341, t333));
     let t368 = t329 * t351;
     let t369 = t330 * t350;
     let t370 = t328 * t353;
     let t371 = p.m7 * t365;
     let t372 = p.m7 * t366;
     let t373 = p.m7 * t367;
-    let t374 = p.m7 * (t340 * t365 + t341 * t366 + t342 * t367);
-    let t375 = 2.0 * t368 - 2.0 * t369 + 2.0 * t374 - 2.0 * t340 * t371;
-    let t376 = t330 * t349 - t328 * t351 + t329 * t353 - t330 * t352 - t341 * t371
-        - t340 * t372;
-    let t377 = t328 * t350 - t329 * t349 + t329 * t354 - t330 * t353 - t342 * t371
-        - t340 * t373;
-    let t378 = 2.0 * t369 - 2.0 * t370 + 2.0 * t374 - 2.0 * t341 * t372;
-    let t379 = t328 * t352 - t329 * t350 + t330 * t351 - t328 * t354 - t342 * t372
-        - t341 * t373;
-    let t380 = 2.0 * t370 - 2.0 * t368 + 2.0 * t374 - 2.0 * t342 * t373;
-    let t381 = t328 * t359 + t329 * t360 + t330 * t361 + t333 * t356 - t332 * t357;
-    let t382 = t328 * t360 + t329 * t362 + t330 * t363 + t331 * t357 - t333 * t355;
-    let t383 = t328 * t361 + t329 * t363 + t330 * t364 + t332 * t355 - t331 * t356;
-    let t384 = p.m7 * t331 - t330 * t356 + t329 * t357;
-    let t385 = p.m7 * t332 - t328 * t357 + t330 * t355;
-    let t386 = p.m7 * t333 - t329 * t355 + t328 * t356;
-    let t387 = t66 * t359 + t70 * t360 + t74 * t361 + t327 * t356 - t326 * t357;
-    let t388 = t66 * t360 + t70 * t362 + t74 * t363 + t325 * t357 - t327 * t355;
-    let t389 = t66 * t361 + t70 * t363 + t74 * t364 + t326 * t355 - t325 * t356;
-    let t390 = p.m7 * t325 - t74 * t356 + t70 * t357;
-    let t391 = p.m7 * t326 - t66 * t357 + t74 * t355;
-    let t392 = p.m7 * t327 - t70 * t355 + t66 * t356;
+    let t374 = p.m7 * fma(t342, t367, fma(t341, t366, t340 * t365));
+    let t375 = fma(-2.0 * t340, t371, fma(2.0, t374, fma(-2.0, t369, 2.0 * t368)));
+    let t0_f = fma(-t330, t352, fma(t329, t353, fma(-t328, t351, t330 * t349)));
+    let t376 = fma(-t340, t372, fma(-t341, t371, t0_f));
+    let t1_f = fma(-t330, t353, fma(t329, t354, fma(-t329, t349, t328 * t350)));
+    let t377 = fma(-t340, t373, fma(-t342, t371, t1_f));
+    let t378 = fma(-2.0 * t341, t372, fma(2.0, t374, fma(-2.0, t370, 2.0 * t369)));
+    let t2_f = fma(-t328, t354, fma(t330, t351, fma(-t329, t350, t328 * t352)));
+    let t379 = fma(-t341, t373, fma(-t342, t372, t2_f));
+    let t380 = fma(-2.0 * t342, t373, fma(2.0, t374, fma(-2.0, t368, 2.0 * t370)));
+    let t3_f = fma(t333, t356, fma(t330, t361, fma(t329, t360, t328 * t359)));
+    let t381 = fma(-t332, t357, t3_f);
+    let t4_f = fma(t331, t357, fma(t330, t363, fma(t329, t362, t328 * t360)));
+    let t382 = fma(-t333, t355, t4_f);
+    let t5_f = fma(t332, t355, fma(t330, t364, fma(t329, t363, t328 * t361)));
+    let t383 = fma(-t331, t356, t5_f);
+    let t384 = fma(t329, t357, fma(-t330, t356, p.m7 * t331));
+    let t385 = fma(t330, t355, fma(-t328, t357, p.m7 * t332));
+    let t386 = fma(t328, t356, fma(-t329, t355, p.m7 * t333));
+    let t6_f = fma(t327, t356, fma(t74, t361, fma(t70, t360, t66 * t359)));
+    let t387 = fma(-t326, t357, t6_f);
+    let t7_f = fma(t325, t357, fma(t74, t363, fma(t70, t362, t66 * t360)));
+    let t388 = fma(-t327, t355, t7_f);
+    let t8_f = fma(t326, t355, fma(t74, t364, fma(t70, t363, t66 * t361)));
+    let t389 = fma(-t325, t356, t8_f);
+    let t390 = fma(t70, t357, fma(-t74, t356, p.m7 * t325));
+    let t391 = fma(t74, t355, fma(-t66, t357, p.m7 * t326));
+    let t392 = fma(t66, t356, fma(-t70, t355, p.m7 * t327));
     let t393 = t66 * t375;
     let t394 = t70 * t376;
     let t395 = t74 * t377;
@@ -6369,30 +7861,39 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t429 = t66 * t386;
     let t430 = t66 * t385;
     let t431 = t70 * t384;
-    let t432 = t334 * t359 + t335 * t360 + t336 * t361 + t339 * t356 - t338 * t357
-        + 0.5 * t393 + 0.5 * t394 + 0.5 * t395 + 0.5 * t402 - 0.5 * t403 + 0.5 * t414
-        - 0.5 * t415 + 0.5 * t420 - 0.5 * t421;
-    let t433 = t334 * t360 + t335 * t362 + t336 * t363 + t337 * t357 - t339 * t355
-        + 0.5 * t396 + 0.5 * t397 + 0.5 * t398 + 0.5 * t404 - 0.5 * t405 + 0.5 * t416
-        - 0.5 * t417 + 0.5 * t422 - 0.5 * t423;
-    let t434 = t334 * t361 + t335 * t363 + t336 * t364 + t338 * t355 - t337 * t356
-        + 0.5 * t399 + 0.5 * t400 + 0.5 * t401 + 0.5 * t406 - 0.5 * t407 + 0.5 * t418
-        - 0.5 * t419 + 0.5 * t424 - 0.5 * t425;
-    let t435 = p.m7 * t337 - t336 * t356 + t335 * t357 - 0.5 * t408 + 0.5 * t409
-        + 0.5 * t426 - 0.5 * t427;
-    let t436 = p.m7 * t338 - t334 * t357 + t336 * t355 - 0.5 * t410 + 0.5 * t411
-        + 0.5 * t428 - 0.5 * t429;
-    let t437 = p.m7 * t339 - t335 * t355 + t334 * t356 - 0.5 * t412 + 0.5 * t413
-        + 0.5 * t430 - 0.5 * t431;
-    let t438 = 0.5 * t393 + 0.5 * t394 + 0.5 * t395 + 0.5 * t402 - 0.5 * t403
-        - 0.5 * t414 + 0.5 * t415 - 0.5 * t420 + 0.5 * t421;
-    let t439 = 0.5 * t396 + 0.5 * t397 + 0.5 * t398 + 0.5 * t404 - 0.5 * t405
-        - 0.5 * t416 + 0.5 * t417 - 0.5 * t422 + 0.5 * t423;
-    let t440 = 0.5 * t399 + 0.5 * t400 + 0.5 * t401 + 0.5 * t406 - 0.5 * t407
-        - 0.5 * t418 + 0.5 * t419 - 0.5 * t424 + 0.5 * t425;
-    let t441 = 0.5 * t409 - 0.5 * t408 - 0.5 * t426 + 0.5 * t427;
-    let t442 = 0.5 * t411 - 0.5 * t410 - 0.5 * t428 + 0.5 * t429;
-    let t443 = 0.5 * t413 - 0.5 * t412 - 0.5 * t430 + 0.5 * t431;
+    let t9_f = fma(t339, t356, fma(t336, t361, fma(t335, t360, t334 * t359)));
+    let t10_f = fma(0.5, t394, fma(0.5, t393, fma(-t338, t357, t9_f)));
+    let t11_f = fma(-0.5, t403, fma(0.5, t402, fma(0.5, t395, t10_f)));
+    let t12_f = fma(0.5, t420, fma(-0.5, t415, fma(0.5, t414, t11_f)));
+    let t432 = fma(-0.5, t421, t12_f);
+    let t13_f = fma(t337, t357, fma(t336, t363, fma(t335, t362, t334 * t360)));
+    let t14_f = fma(0.5, t397, fma(0.5, t396, fma(-t339, t355, t13_f)));
+    let t15_f = fma(-0.5, t405, fma(0.5, t404, fma(0.5, t398, t14_f)));
+    let t16_f = fma(0.5, t422, fma(-0.5, t417, fma(0.5, t416, t15_f)));
+    let t433 = fma(-0.5, t423, t16_f);
+    let t17_f = fma(t338, t355, fma(t336, t364, fma(t335, t363, t334 * t361)));
+    let t18_f = fma(0.5, t400, fma(0.5, t399, fma(-t337, t356, t17_f)));
+    let t19_f = fma(-0.5, t407, fma(0.5, t406, fma(0.5, t401, t18_f)));
+    let t20_f = fma(0.5, t424, fma(-0.5, t419, fma(0.5, t418, t19_f)));
+    let t434 = fma(-0.5, t425, t20_f);
+    let t21_f = fma(-0.5, t408, fma(t335, t357, fma(-t336, t356, p.m7 * t337)));
+    let t435 = fma(-0.5, t427, fma(0.5, t426, fma(0.5, t409, t21_f)));
+    let t22_f = fma(-0.5, t410, fma(t336, t355, fma(-t334, t357, p.m7 * t338)));
+    let t436 = fma(-0.5, t429, fma(0.5, t428, fma(0.5, t411, t22_f)));
+    let t23_f = fma(-0.5, t412, fma(t334, t356, fma(-t335, t355, p.m7 * t339)));
+    let t437 = fma(-0.5, t431, fma(0.5, t430, fma(0.5, t413, t23_f)));
+    let t24_f = fma(0.5, t402, fma(0.5, t395, fma(0.5, t394, 0.5 * t393)));
+    let t25_f = fma(0.5, t415, fma(-0.5, t414, fma(-0.5, t403, t24_f)));
+    let t438 = fma(0.5, t421, fma(-0.5, t420, t25_f));
+    let t26_f = fma(0.5, t404, fma(0.5, t398, fma(0.5, t397, 0.5 * t396)));
+    let t27_f = fma(0.5, t417, fma(-0.5, t416, fma(-0.5, t405, t26_f)));
+    let t439 = fma(0.5, t423, fma(-0.5, t422, t27_f));
+    let t28_f = fma(0.5, t406, fma(0.5, t401, fma(0.5, t400, 0.5 * t399)));
+    let t29_f = fma(0.5, t419, fma(-0.5, t418, fma(-0.5, t407, t28_f)));
+    let t440 = fma(0.5, t425, fma(-0.5, t424, t29_f));
+    let t441 = fma(0.5, t427, fma(-0.5, t426, fma(-0.5, t408, 0.5 * t409)));
+    let t442 = fma(0.5, t429, fma(-0.5, t428, fma(-0.5, t410, 0.5 * t411)));
+    let t443 = fma(0.5, t431, fma(-0.5, t430, fma(-0.5, t412, 0.5 * t413)));
     let t444 = p.m6 + p.m7;
     let t445 = t305 + t355;
     let t446 = t306 + t356;
@@ -6406,30 +7907,36 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t454 = t321 + t371;
     let t455 = t322 + t372;
     let t456 = t323 + t373;
-    let t457 = (2.0 * t318 - 2.0 * t319 + 2.0 * t324 - 2.0 * t290 * t321) + t375;
-    let t458 = (t280 * t299 - t278 * t301 + t279 * t303 - t280 * t302 - t291 * t321
-        - t290 * t322) + t376;
-    let t459 = (t278 * t300 - t279 * t299 + t279 * t304 - t280 * t303 - t292 * t321
-        - t290 * t323) + t377;
-    let t460 = (2.0 * t319 - 2.0 * t320 + 2.0 * t324 - 2.0 * t291 * t322) + t378;
-    let t461 = (t278 * t302 - t279 * t300 + t280 * t301 - t278 * t304 - t292 * t322
-        - t291 * t323) + t379;
-    let t462 = (2.0 * t320 - 2.0 * t318 + 2.0 * t324 - 2.0 * t292 * t323) + t380;
-    let t463 = (t278 * t309 + t279 * t310 + t280 * t311 + t283 * t306 - t282 * t307)
-        + t381;
-    let t464 = (t278 * t310 + t279 * t312 + t280 * t313 + t281 * t307 - t283 * t305)
-        + t382;
-    let t465 = (t278 * t311 + t279 * t313 + t280 * t314 + t282 * t305 - t281 * t306)
-        + t383;
-    let t466 = (p.m6 * t281 - t280 * t306 + t279 * t307) + t384;
-    let t467 = (p.m6 * t282 - t278 * t307 + t280 * t305) + t385;
-    let t468 = (p.m6 * t283 - t279 * t305 + t278 * t306) + t386;
-    let t469 = t57 * t448 + t60 * t449 + t63 * t450 + t277 * t446 - t276 * t447;
-    let t470 = t57 * t449 + t60 * t451 + t63 * t452 + t275 * t447 - t277 * t445;
-    let t471 = t57 * t450 + t60 * t452 + t63 * t453 + t276 * t445 - t275 * t446;
-    let t472 = t275 * t444 - t63 * t446 + t60 * t447;
-    let t473 = t276 * t444 - t57 * t447 + t63 * t445;
-    let t474 = t277 * t444 - t60 * t445 + t57 * t446;
+    let t457 = fma(-2.0 * t290, t321, fma(2.0, t324, fma(-2.0, t319, 2.0 * t318)))
+        + t375;
+    let t30_f = fma(-t280, t302, fma(t279, t303, fma(-t278, t301, t280 * t299)));
+    let t458 = fma(-t290, t322, fma(-t291, t321, t30_f)) + t376;
+    let t31_f = fma(-t280, t303, fma(t279, t304, fma(-t279, t299, t278 * t300)));
+    let t459 = fma(-t290, t323, fma(-t292, t321, t31_f)) + t377;
+    let t460 = fma(-2.0 * t291, t322, fma(2.0, t324, fma(-2.0, t320, 2.0 * t319)))
+        + t378;
+    let t32_f = fma(-t278, t304, fma(t280, t301, fma(-t279, t300, t278 * t302)));
+    let t461 = fma(-t291, t323, fma(-t292, t322, t32_f)) + t379;
+    let t462 = fma(-2.0 * t292, t323, fma(2.0, t324, fma(-2.0, t318, 2.0 * t320)))
+        + t380;
+    let t33_f = fma(t283, t306, fma(t280, t311, fma(t279, t310, t278 * t309)));
+    let t463 = fma(-t282, t307, t33_f) + t381;
+    let t34_f = fma(t281, t307, fma(t280, t313, fma(t279, t312, t278 * t310)));
+    let t464 = fma(-t283, t305, t34_f) + t382;
+    let t35_f = fma(t282, t305, fma(t280, t314, fma(t279, t313, t278 * t311)));
+    let t465 = fma(-t281, t306, t35_f) + t383;
+    let t466 = fma(t279, t307, fma(-t280, t306, p.m6 * t281)) + t384;
+    let t467 = fma(t280, t305, fma(-t278, t307, p.m6 * t282)) + t385;
+    let t468 = fma(t278, t306, fma(-t279, t305, p.m6 * t283)) + t386;
+    let t36_f = fma(t277, t446, fma(t63, t450, fma(t60, t449, t57 * t448)));
+    let t469 = fma(-t276, t447, t36_f);
+    let t37_f = fma(t275, t447, fma(t63, t452, fma(t60, t451, t57 * t449)));
+    let t470 = fma(-t277, t445, t37_f);
+    let t38_f = fma(t276, t445, fma(t63, t453, fma(t60, t452, t57 * t450)));
+    let t471 = fma(-t275, t446, t38_f);
+    let t472 = fma(t60, t447, fma(-t63, t446, t275 * t444));
+    let t473 = fma(t63, t445, fma(-t57, t447, t276 * t444));
+    let t474 = fma(t57, t446, fma(-t60, t445, t277 * t444));
     let t475 = t57 * t457;
     let t476 = t60 * t458;
     let t477 = t63 * t459;
@@ -6469,30 +7976,39 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t511 = t57 * t468;
     let t512 = t57 * t467;
     let t513 = t60 * t466;
-    let t514 = t284 * t448 + t285 * t449 + t286 * t450 + t289 * t446 - t288 * t447
-        + 0.5 * t475 + 0.5 * t476 + 0.5 * t477 + 0.5 * t484 - 0.5 * t485 + 0.5 * t496
-        - 0.5 * t497 + 0.5 * t502 - 0.5 * t503;
-    let t515 = t284 * t449 + t285 * t451 + t286 * t452 + t287 * t447 - t289 * t445
-        + 0.5 * t478 + 0.5 * t479 + 0.5 * t480 + 0.5 * t486 - 0.5 * t487 + 0.5 * t498
-        - 0.5 * t499 + 0.5 * t504 - 0.5 * t505;
-    let t516 = t284 * t450 + t285 * t452 + t286 * t453 + t288 * t445 - t287 * t446
-        + 0.5 * t481 + 0.5 * t482 + 0.5 * t483 + 0.5 * t488 - 0.5 * t489 + 0.5 * t500
-        - 0.5 * t501 + 0.5 * t506 - 0.5 * t507;
-    let t517 = t287 * t444 - t286 * t446 + t285 * t447 - 0.5 * t490 + 0.5 * t491
-        + 0.5 * t508 - 0.5 * t509;
-    let t518 = t288 * t444 - t284 * t447 + t286 * t445 - 0.5 * t492 + 0.5 * t493
-        + 0.5 * t510 - 0.5 * t511;
-    let t519 = t289 * t444 - t285 * t445 + t284 * t446 - 0.5 * t494 + 0.5 * t495
-        + 0.5 * t512 - 0.5 * t513;
-    let t520 = 0.5 * t475 + 0.5 * t476 + 0.5 * t477 + 0.5 * t484 - 0.5 * t485
-        - 0.5 * t496 + 0.5 * t497 - 0.5 * t502 + 0.5 * t503;
-    let t521 = 0.5 * t478 + 0.5 * t479 + 0.5 * t480 + 0.5 * t486 - 0.5 * t487
-        - 0.5 * t498 + 0.5 * t499 - 0.5 * t504 + 0.5 * t505;
-    let t522 = 0.5 * t481 + 0.5 * t482 + 0.5 * t483 + 0.5 * t488 - 0.5 * t489
-        - 0.5 * t500 + 0.5 * t501 - 0.5 * t506 + 0.5 * t507;
-    let t523 = 0.5 * t491 - 0.5 * t490 - 0.5 * t508 + 0.5 * t509;
-    let t524 = 0.5 * t493 - 0.5 * t492 - 0.5 * t510 + 0.5 * t511;
-    let t525 = 0.5 * t495 - 0.5 * t494 - 0.5 * t512 + 0.5 * t513;
+    let t39_f = fma(t289, t446, fma(t286, t450, fma(t285, t449, t284 * t448)));
+    let t40_f = fma(0.5, t476, fma(0.5, t475, fma(-t288, t447, t39_f)));
+    let t41_f = fma(-0.5, t485, fma(0.5, t484, fma(0.5, t477, t40_f)));
+    let t42_f = fma(0.5, t502, fma(-0.5, t497, fma(0.5, t496, t41_f)));
+    let t514 = fma(-0.5, t503, t42_f);
+    let t43_f = fma(t287, t447, fma(t286, t452, fma(t285, t451, t284 * t449)));
+    let t44_f = fma(0.5, t479, fma(0.5, t478, fma(-t289, t445, t43_f)));
+    let t45_f = fma(-0.5, t487, fma(0.5, t486, fma(0.5, t480, t44_f)));
+    let t46_f = fma(0.5, t504, fma(-0.5, t499, fma(0.5, t498, t45_f)));
+    let t515 = fma(-0.5, t505, t46_f);
+    let t47_f = fma(t288, t445, fma(t286, t453, fma(t285, t452, t284 * t450)));
+    let t48_f = fma(0.5, t482, fma(0.5, t481, fma(-t287, t446, t47_f)));
+    let t49_f = fma(-0.5, t489, fma(0.5, t488, fma(0.5, t483, t48_f)));
+    let t50_f = fma(0.5, t506, fma(-0.5, t501, fma(0.5, t500, t49_f)));
+    let t516 = fma(-0.5, t507, t50_f);
+    let t51_f = fma(-0.5, t490, fma(t285, t447, fma(-t286, t446, t287 * t444)));
+    let t517 = fma(-0.5, t509, fma(0.5, t508, fma(0.5, t491, t51_f)));
+    let t52_f = fma(-0.5, t492, fma(t286, t445, fma(-t284, t447, t288 * t444)));
+    let t518 = fma(-0.5, t511, fma(0.5, t510, fma(0.5, t493, t52_f)));
+    let t53_f = fma(-0.5, t494, fma(t284, t446, fma(-t285, t445, t289 * t444)));
+    let t519 = fma(-0.5, t513, fma(0.5, t512, fma(0.5, t495, t53_f)));
+    let t54_f = fma(0.5, t484, fma(0.5, t477, fma(0.5, t476, 0.5 * t475)));
+    let t55_f = fma(0.5, t497, fma(-0.5, t496, fma(-0.5, t485, t54_f)));
+    let t520 = fma(0.5, t503, fma(-0.5, t502, t55_f));
+    let t56_f = fma(0.5, t486, fma(0.5, t480, fma(0.5, t479, 0.5 * t478)));
+    let t57_f = fma(0.5, t499, fma(-0.5, t498, fma(-0.5, t487, t56_f)));
+    let t521 = fma(0.5, t505, fma(-0.5, t504, t57_f));
+    let t58_f = fma(0.5, t488, fma(0.5, t483, fma(0.5, t482, 0.5 * t481)));
+    let t59_f = fma(0.5, t501, fma(-0.5, t500, fma(-0.5, t489, t58_f)));
+    let t522 = fma(0.5, t507, fma(-0.5, t506, t59_f));
+    let t523 = fma(0.5, t509, fma(-0.5, t508, fma(-0.5, t490, 0.5 * t491)));
+    let t524 = fma(0.5, t511, fma(-0.5, t510, fma(-0.5, t492, 0.5 * t493)));
+    let t525 = fma(0.5, t513, fma(-0.5, t512, fma(-0.5, t494, 0.5 * t495)));
     let t526 = p.m5 + t444;
     let t527 = t255 + t445;
     let t528 = t256 + t446;
@@ -6506,30 +8022,36 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t536 = t271 + t454;
     let t537 = t272 + t455;
     let t538 = t273 + t456;
-    let t539 = (2.0 * t268 - 2.0 * t269 + 2.0 * t274 - 2.0 * t240 * t271) + t457;
-    let t540 = (t230 * t249 - t228 * t251 + t229 * t253 - t230 * t252 - t241 * t271
-        - t240 * t272) + t458;
-    let t541 = (t228 * t250 - t229 * t249 + t229 * t254 - t230 * t253 - t242 * t271
-        - t240 * t273) + t459;
-    let t542 = (2.0 * t269 - 2.0 * t270 + 2.0 * t274 - 2.0 * t241 * t272) + t460;
-    let t543 = (t228 * t252 - t229 * t250 + t230 * t251 - t228 * t254 - t242 * t272
-        - t241 * t273) + t461;
-    let t544 = (2.0 * t270 - 2.0 * t268 + 2.0 * t274 - 2.0 * t242 * t273) + t462;
-    let t545 = (t228 * t259 + t229 * t260 + t230 * t261 + t233 * t256 - t232 * t257)
-        + t463;
-    let t546 = (t228 * t260 + t229 * t262 + t230 * t263 + t231 * t257 - t233 * t255)
-        + t464;
-    let t547 = (t228 * t261 + t229 * t263 + t230 * t264 + t232 * t255 - t231 * t256)
-        + t465;
-    let t548 = (p.m5 * t231 - t230 * t256 + t229 * t257) + t466;
-    let t549 = (p.m5 * t232 - t228 * t257 + t230 * t255) + t467;
-    let t550 = (p.m5 * t233 - t229 * t255 + t228 * t256) + t468;
-    let t551 = t35 * t530 + t39 * t531 + t43 * t532 + t227 * t528 - t226 * t529;
-    let t552 = t35 * t531 + t39 * t533 + t43 * t534 + t225 * t529 - t227 * t527;
-    let t553 = t35 * t532 + t39 * t534 + t43 * t535 + t226 * t527 - t225 * t528;
-    let t554 = t225 * t526 - t43 * t528 + t39 * t529;
-    let t555 = t226 * t526 - t35 * t529 + t43 * t527;
-    let t556 = t227 * t526 - t39 * t527 + t35 * t528;
+    let t539 = fma(-2.0 * t240, t271, fma(2.0, t274, fma(-2.0, t269, 2.0 * t268)))
+        + t457;
+    let t60_f = fma(-t230, t252, fma(t229, t253, fma(-t228, t251, t230 * t249)));
+    let t540 = fma(-t240, t272, fma(-t241, t271, t60_f)) + t458;
+    let t61_f = fma(-t230, t253, fma(t229, t254, fma(-t229, t249, t228 * t250)));
+    let t541 = fma(-t240, t273, fma(-t242, t271, t61_f)) + t459;
+    let t542 = fma(-2.0 * t241, t272, fma(2.0, t274, fma(-2.0, t270, 2.0 * t269)))
+        + t460;
+    let t62_f = fma(-t228, t254, fma(t230, t251, fma(-t229, t250, t228 * t252)));
+    let t543 = fma(-t241, t273, fma(-t242, t272, t62_f)) + t461;
+    let t544 = fma(-2.0 * t242, t273, fma(2.0, t274, fma(-2.0, t268, 2.0 * t270)))
+        + t462;
+    let t63_f = fma(t233, t256, fma(t230, t261, fma(t229, t260, t228 * t259)));
+    let t545 = fma(-t232, t257, t63_f) + t463;
+    let t64_f = fma(t231, t257, fma(t230, t263, fma(t229, t262, t228 * t260)));
+    let t546 = fma(-t233, t255, t64_f) + t464;
+    let t65_f = fma(t232, t255, fma(t230, t264, fma(t229, t263, t228 * t261)));
+    let t547 = fma(-t231, t256, t65_f) + t465;
+    let t548 = fma(t229, t257, fma(-t230, t256, p.m5 * t231)) + t466;
+    let t549 = fma(t230, t255, fma(-t228, t257, p.m5 * t232)) + t467;
+    let t550 = fma(t228, t256, fma(-t229, t255, p.m5 * t233)) + t468;
+    let t66_f = fma(t227, t528, fma(t43, t532, fma(t39, t531, t35 * t530)));
+    let t551 = fma(-t226, t529, t66_f);
+    let t67_f = fma(t225, t529, fma(t43, t534, fma(t39, t533, t35 * t531)));
+    let t552 = fma(-t227, t527, t67_f);
+    let t68_f = fma(t226, t527, fma(t43, t535, fma(t39, t534, t35 * t532)));
+    let t553 = fma(-t225, t528, t68_f);
+    let t554 = fma(t39, t529, fma(-t43, t528, t225 * t526));
+    let t555 = fma(t43, t527, fma(-t35, t529, t226 * t526));
+    let t556 = fma(t35, t528, fma(-t39, t527, t227 * t526));
     let t557 = t35 * t539;
     let t558 = t39 * t540;
     let t559 = t43 * t541;
@@ -6569,30 +8091,39 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t593 = t35 * t550;
     let t594 = t35 * t549;
     let t595 = t39 * t548;
-    let t596 = t234 * t530 + t235 * t531 + t236 * t532 + t239 * t528 - t238 * t529
-        + 0.5 * t557 + 0.5 * t558 + 0.5 * t559 + 0.5 * t566 - 0.5 * t567 + 0.5 * t578
-        - 0.5 * t579 + 0.5 * t584 - 0.5 * t585;
-    let t597 = t234 * t531 + t235 * t533 + t236 * t534 + t237 * t529 - t239 * t527
-        + 0.5 * t560 + 0.5 * t561 + 0.5 * t562 + 0.5 * t568 - 0.5 * t569 + 0.5 * t580
-        - 0.5 * t581 + 0.5 * t586 - 0.5 * t587;
-    let t598 = t234 * t532 + t235 * t534 + t236 * t535 + t238 * t527 - t237 * t528
-        + 0.5 * t563 + 0.5 * t564 + 0.5 * t565 + 0.5 * t570 - 0.5 * t571 + 0.5 * t582
-        - 0.5 * t583 + 0.5 * t588 - 0.5 * t589;
-    let t599 = t237 * t526 - t236 * t528 + t235 * t529 - 0.5 * t572 + 0.5 * t573
-        + 0.5 * t590 - 0.5 * t591;
-    let t600 = t238 * t526 - t234 * t529 + t236 * t527 - 0.5 * t574 + 0.5 * t575
-        + 0.5 * t592 - 0.5 * t593;
-    let t601 = t239 * t526 - t235 * t527 + t234 * t528 - 0.5 * t576 + 0.5 * t577
-        + 0.5 * t594 - 0.5 * t595;
-    let t602 = 0.5 * t557 + 0.5 * t558 + 0.5 * t559 + 0.5 * t566 - 0.5 * t567
-        - 0.5 * t578 + 0.5 * t579 - 0.5 * t584 + 0.5 * t585;
-    let t603 = 0.5 * t560 + 0.5 * t561 + 0.5 * t562 + 0.5 * t568 - 0.5 * t569
-        - 0.5 * t580 + 0.5 * t581 - 0.5 * t586 + 0.5 * t587;
-    let t604 = 0.5 * t563 + 0.5 * t564 + 0.5 * t565 + 0.5 * t570 - 0.5 * t571
-        - 0.5 * t582 + 0.5 * t583 - 0.5 * t588 + 0.5 * t589;
-    let t605 = 0.5 * t573 - 0.5 * t572 - 0.5 * t590 + 0.5 * t591;
-    let t606 = 0.5 * t575 - 0.5 * t574 - 0.5 * t592 + 0.5 * t593;
-    let t607 = 0.5 * t577 - 0.5 * t576 - 0.5 * t594 + 0.5 * t595;
+    let t69_f = fma(t239, t528, fma(t236, t532, fma(t235, t531, t234 * t530)));
+    let t70_f = fma(0.5, t558, fma(0.5, t557, fma(-t238, t529, t69_f)));
+    let t71_f = fma(-0.5, t567, fma(0.5, t566, fma(0.5, t559, t70_f)));
+    let t72_f = fma(0.5, t584, fma(-0.5, t579, fma(0.5, t578, t71_f)));
+    let t596 = fma(-0.5, t585, t72_f);
+    let t73_f = fma(t237, t529, fma(t236, t534, fma(t235, t533, t234 * t531)));
+    let t74_f = fma(0.5, t561, fma(0.5, t560, fma(-t239, t527, t73_f)));
+    let t75_f = fma(-0.5, t569, fma(0.5, t568, fma(0.5, t562, t74_f)));
+    let t76_f = fma(0.5, t586, fma(-0.5, t581, fma(0.5, t580, t75_f)));
+    let t597 = fma(-0.5, t587, t76_f);
+    let t77_f = fma(t238, t527, fma(t236, t535, fma(t235, t534, t234 * t532)));
+    let t78_f = fma(0.5, t564, fma(0.5, t563, fma(-t237, t528, t77_f)));
+    let t79_f = fma(-0.5, t571, fma(0.5, t570, fma(0.5, t565, t78_f)));
+    let t80_f = fma(0.5, t588, fma(-0.5, t583, fma(0.5, t582, t79_f)));
+    let t598 = fma(-0.5, t589, t80_f);
+    let t81_f = fma(-0.5, t572, fma(t235, t529, fma(-t236, t528, t237 * t526)));
+    let t599 = fma(-0.5, t591, fma(0.5, t590, fma(0.5, t573, t81_f)));
+    let t82_f = fma(-0.5, t574, fma(t236, t527, fma(-t234, t529, t238 * t526)));
+    let t600 = fma(-0.5, t593, fma(0.5, t592, fma(0.5, t575, t82_f)));
+    let t83_f = fma(-0.5, t576, fma(t234, t528, fma(-t235, t527, t239 * t526)));
+    let t601 = fma(-0.5, t595, fma(0.5, t594, fma(0.5, t577, t83_f)));
+    let t84_f = fma(0.5, t566, fma(0.5, t559, fma(0.5, t558, 0.5 * t557)));
+    let t85_f = fma(0.5, t579, fma(-0.5, t578, fma(-0.5, t567, t84_f)));
+    let t602 = fma(0.5, t585, fma(-0.5, t584, t85_f));
+    let t86_f = fma(0.5, t568, fma(0.5, t562, fma(0.5, t561, 0.5 * t560)));
+    let t87_f = fma(0.5, t581, fma(-0.5, t580, fma(-0.5, t569, t86_f)));
+    let t603 = fma(0.5, t587, fma(-0.5, t586, t87_f));
+    let t88_f = fma(0.5, t570, fma(0.5, t565, fma(0.5, t564, 0.5 * t563)));
+    let t89_f = fma(0.5, t583, fma(-0.5, t582, fma(-0.5, t571, t88_f)));
+    let t604 = fma(0.5, t589, fma(-0.5, t588, t89_f));
+    let t605 = fma(0.5, t591, fma(-0.5, t590, fma(-0.5, t572, 0.5 * t573)));
+    let t606 = fma(0.5, t593, fma(-0.5, t592, fma(-0.5, t574, 0.5 * t575)));
+    let t607 = fma(0.5, t595, fma(-0.5, t594, fma(-0.5, t576, 0.5 * t577)));
     let t608 = p.m4 + t526;
     let t609 = t205 + t527;
     let t610 = t206 + t528;
@@ -6606,30 +8137,36 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t618 = t221 + t536;
     let t619 = t222 + t537;
     let t620 = t223 + t538;
-    let t621 = (2.0 * t218 - 2.0 * t219 + 2.0 * t224 - 2.0 * t190 * t221) + t539;
-    let t622 = (t180 * t199 - t178 * t201 + t179 * t203 - t180 * t202 - t191 * t221
-        - t190 * t222) + t540;
-    let t623 = (t178 * t200 - t179 * t199 + t179 * t204 - t180 * t203 - t192 * t221
-        - t190 * t223) + t541;
-    let t624 = (2.0 * t219 - 2.0 * t220 + 2.0 * t224 - 2.0 * t191 * t222) + t542;
-    let t625 = (t178 * t202 - t179 * t200 + t180 * t201 - t178 * t204 - t192 * t222
-        - t191 * t223) + t543;
-    let t626 = (2.0 * t220 - 2.0 * t218 + 2.0 * t224 - 2.0 * t192 * t223) + t544;
-    let t627 = (t178 * t209 + t179 * t210 + t180 * t211 + t183 * t206 - t182 * t207)
-        + t545;
-    let t628 = (t178 * t210 + t179 * t212 + t180 * t213 + t181 * t207 - t183 * t205)
-        + t546;
-    let t629 = (t178 * t211 + t179 * t213 + t180 * t214 + t182 * t205 - t181 * t206)
-        + t547;
-    let t630 = (p.m4 * t181 - t180 * t206 + t179 * t207) + t548;
-    let t631 = (p.m4 * t182 - t178 * t207 + t180 * t205) + t549;
-    let t632 = (p.m4 * t183 - t179 * t205 + t178 * t206) + t550;
-    let t633 = t36 * t612 + t40 * t613 + t44 * t614 + t177 * t610 - t176 * t611;
-    let t634 = t36 * t613 + t40 * t615 + t44 * t616 + t175 * t611 - t177 * t609;
-    let t635 = t36 * t614 + t40 * t616 + t44 * t617 + t176 * t609 - t175 * t610;
-    let t636 = t175 * t608 - t44 * t610 + t40 * t611;
-    let t637 = t176 * t608 - t36 * t611 + t44 * t609;
-    let t638 = t177 * t608 - t40 * t609 + t36 * t610;
+    let t621 = fma(-2.0 * t190, t221, fma(2.0, t224, fma(-2.0, t219, 2.0 * t218)))
+        + t539;
+    let t90_f = fma(-t180, t202, fma(t179, t203, fma(-t178, t201, t180 * t199)));
+    let t622 = fma(-t190, t222, fma(-t191, t221, t90_f)) + t540;
+    let t91_f = fma(-t180, t203, fma(t179, t204, fma(-t179, t199, t178 * t200)));
+    let t623 = fma(-t190, t223, fma(-t192, t221, t91_f)) + t541;
+    let t624 = fma(-2.0 * t191, t222, fma(2.0, t224, fma(-2.0, t220, 2.0 * t219)))
+        + t542;
+    let t92_f = fma(-t178, t204, fma(t180, t201, fma(-t179, t200, t178 * t202)));
+    let t625 = fma(-t191, t223, fma(-t192, t222, t92_f)) + t543;
+    let t626 = fma(-2.0 * t192, t223, fma(2.0, t224, fma(-2.0, t218, 2.0 * t220)))
+        + t544;
+    let t93_f = fma(t183, t206, fma(t180, t211, fma(t179, t210, t178 * t209)));
+    let t627 = fma(-t182, t207, t93_f) + t545;
+    let t94_f = fma(t181, t207, fma(t180, t213, fma(t179, t212, t178 * t210)));
+    let t628 = fma(-t183, t205, t94_f) + t546;
+    let t95_f = fma(t182, t205, fma(t180, t214, fma(t179, t213, t178 * t211)));
+    let t629 = fma(-t181, t206, t95_f) + t547;
+    let t630 = fma(t179, t207, fma(-t180, t206, p.m4 * t181)) + t548;
+    let t631 = fma(t180, t205, fma(-t178, t207, p.m4 * t182)) + t549;
+    let t632 = fma(t178, t206, fma(-t179, t205, p.m4 * t183)) + t550;
+    let t96_f = fma(t177, t610, fma(t44, t614, fma(t40, t613, t36 * t612)));
+    let t633 = fma(-t176, t611, t96_f);
+    let t97_f = fma(t175, t611, fma(t44, t616, fma(t40, t615, t36 * t613)));
+    let t634 = fma(-t177, t609, t97_f);
+    let t98_f = fma(t176, t609, fma(t44, t617, fma(t40, t616, t36 * t614)));
+    let t635 = fma(-t175, t610, t98_f);
+    let t636 = fma(t40, t611, fma(-t44, t610, t175 * t608));
+    let t637 = fma(t44, t609, fma(-t36, t611, t176 * t608));
+    let t638 = fma(t36, t610, fma(-t40, t609, t177 * t608));
     let t639 = t36 * t621;
     let t640 = t40 * t622;
     let t641 = t44 * t623;
@@ -6669,28 +8206,37 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t675 = t36 * t632;
     let t676 = t36 * t631;
     let t677 = t40 * t630;
-    let t678 = t184 * t612 + t185 * t613 + t186 * t614 + t189 * t610 - t188 * t611
-        + 0.5 * t639 + 0.5 * t640 + 0.5 * t641 + 0.5 * t648 - 0.5 * t649 + 0.5 * t660
-        - 0.5 * t661 + 0.5 * t666 - 0.5 * t667;
-    let t679 = t184 * t613 + t185 * t615 + t186 * t616 + t187 * t611 - t189 * t609
-        + 0.5 * t642 + 0.5 * t643 + 0.5 * t644 + 0.5 * t650 - 0.5 * t651 + 0.5 * t662
-        - 0.5 * t663 + 0.5 * t668 - 0.5 * t669;
-    let t680 = t184 * t614 + t185 * t616 + t186 * t617 + t188 * t609 - t187 * t610
-        + 0.5 * t645 + 0.5 * t646 + 0.5 * t647 + 0.5 * t652 - 0.5 * t653 + 0.5 * t664
-        - 0.5 * t665 + 0.5 * t670 - 0.5 * t671;
-    let t681 = t187 * t608 - t186 * t610 + t185 * t611 - 0.5 * t654 + 0.5 * t655
-        + 0.5 * t672 - 0.5 * t673;
-    let t682 = t188 * t608 - t184 * t611 + t186 * t609 - 0.5 * t656 + 0.5 * t657
-        + 0.5 * t674 - 0.5 * t675;
-    let t683 = 0.5 * t639 + 0.5 * t640 + 0.5 * t641 + 0.5 * t648 - 0.5 * t649
-        - 0.5 * t660 + 0.5 * t661 - 0.5 * t666 + 0.5 * t667;
-    let t684 = 0.5 * t642 + 0.5 * t643 + 0.5 * t644 + 0.5 * t650 - 0.5 * t651
-        - 0.5 * t662 + 0.5 * t663 - 0.5 * t668 + 0.5 * t669;
-    let t685 = 0.5 * t645 + 0.5 * t646 + 0.5 * t647 + 0.5 * t652 - 0.5 * t653
-        - 0.5 * t664 + 0.5 * t665 - 0.5 * t670 + 0.5 * t671;
-    let t686 = 0.5 * t655 - 0.5 * t654 - 0.5 * t672 + 0.5 * t673;
-    let t687 = 0.5 * t657 - 0.5 * t656 - 0.5 * t674 + 0.5 * t675;
-    let t688 = 0.5 * t659 - 0.5 * t658 - 0.5 * t676 + 0.5 * t677;
+    let t99_f = fma(t189, t610, fma(t186, t614, fma(t185, t613, t184 * t612)));
+    let t100_f = fma(0.5, t640, fma(0.5, t639, fma(-t188, t611, t99_f)));
+    let t101_f = fma(-0.5, t649, fma(0.5, t648, fma(0.5, t641, t100_f)));
+    let t102_f = fma(0.5, t666, fma(-0.5, t661, fma(0.5, t660, t101_f)));
+    let t678 = fma(-0.5, t667, t102_f);
+    let t103_f = fma(t187, t611, fma(t186, t616, fma(t185, t615, t184 * t613)));
+    let t104_f = fma(0.5, t643, fma(0.5, t642, fma(-t189, t609, t103_f)));
+    let t105_f = fma(-0.5, t651, fma(0.5, t650, fma(0.5, t644, t104_f)));
+    let t106_f = fma(0.5, t668, fma(-0.5, t663, fma(0.5, t662, t105_f)));
+    let t679 = fma(-0.5, t669, t106_f);
+    let t107_f = fma(t188, t609, fma(t186, t617, fma(t185, t616, t184 * t614)));
+    let t108_f = fma(0.5, t646, fma(0.5, t645, fma(-t187, t610, t107_f)));
+    let t109_f = fma(-0.5, t653, fma(0.5, t652, fma(0.5, t647, t108_f)));
+    let t110_f = fma(0.5, t670, fma(-0.5, t665, fma(0.5, t664, t109_f)));
+    let t680 = fma(-0.5, t671, t110_f);
+    let t111_f = fma(-0.5, t654, fma(t185, t611, fma(-t186, t610, t187 * t608)));
+    let t681 = fma(-0.5, t673, fma(0.5, t672, fma(0.5, t655, t111_f)));
+    let t112_f = fma(-0.5, t656, fma(t186, t609, fma(-t184, t611, t188 * t608)));
+    let t682 = fma(-0.5, t675, fma(0.5, t674, fma(0.5, t657, t112_f)));
+    let t113_f = fma(0.5, t648, fma(0.5, t641, fma(0.5, t640, 0.5 * t639)));
+    let t114_f = fma(0.5, t661, fma(-0.5, t660, fma(-0.5, t649, t113_f)));
+    let t683 = fma(0.5, t667, fma(-0.5, t666, t114_f));
+    let t115_f = fma(0.5, t650, fma(0.5, t644, fma(0.5, t643, 0.5 * t642)));
+    let t116_f = fma(0.5, t663, fma(-0.5, t662, fma(-0.5, t651, t115_f)));
+    let t684 = fma(0.5, t669, fma(-0.5, t668, t116_f));
+    let t117_f = fma(0.5, t652, fma(0.5, t647, fma(0.5, t646, 0.5 * t645)));
+    let t118_f = fma(0.5, t665, fma(-0.5, t664, fma(-0.5, t653, t117_f)));
+    let t685 = fma(0.5, t671, fma(-0.5, t670, t118_f));
+    let t686 = fma(0.5, t673, fma(-0.5, t672, fma(-0.5, t654, 0.5 * t655)));
+    let t687 = fma(0.5, t675, fma(-0.5, t674, fma(-0.5, t656, 0.5 * t657)));
+    let t688 = fma(0.5, t677, fma(-0.5, t676, fma(-0.5, t658, 0.5 * t659)));
     let t689 = p.m3 + t608;
     let t690 = t155 + t609;
     let t691 = t156 + t610;
@@ -6704,30 +8250,36 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t699 = t171 + t618;
     let t700 = t172 + t619;
     let t701 = t173 + t620;
-    let t702 = (2.0 * t168 - 2.0 * t169 + 2.0 * t174 - 2.0 * t140 * t171) + t621;
-    let t703 = (t130 * t149 - t128 * t151 + t129 * t153 - t130 * t152 - t141 * t171
-        - t140 * t172) + t622;
-    let t704 = (t128 * t150 - t129 * t149 + t129 * t154 - t130 * t153 - t142 * t171
-        - t140 * t173) + t623;
-    let t705 = (2.0 * t169 - 2.0 * t170 + 2.0 * t174 - 2.0 * t141 * t172) + t624;
-    let t706 = (t128 * t152 - t129 * t150 + t130 * t151 - t128 * t154 - t142 * t172
-        - t141 * t173) + t625;
-    let t707 = (2.0 * t170 - 2.0 * t168 + 2.0 * t174 - 2.0 * t142 * t173) + t626;
-    let t708 = (t128 * t159 + t129 * t160 + t130 * t161 + t133 * t156 - t132 * t157)
-        + t627;
-    let t709 = (t128 * t160 + t129 * t162 + t130 * t163 + t131 * t157 - t133 * t155)
-        + t628;
-    let t710 = (t128 * t161 + t129 * t163 + t130 * t164 + t132 * t155 - t131 * t156)
-        + t629;
-    let t711 = (p.m3 * t131 - t130 * t156 + t129 * t157) + t630;
-    let t712 = (p.m3 * t132 - t128 * t157 + t130 * t155) + t631;
-    let t713 = (p.m3 * t133 - t129 * t155 + t128 * t156) + t632;
-    let t714 = t24 * t693 + t28 * t694 + t32 * t695 + t127 * t691 - t126 * t692;
-    let t715 = t24 * t694 + t28 * t696 + t32 * t697 + t125 * t692 - t127 * t690;
-    let t716 = t24 * t695 + t28 * t697 + t32 * t698 + t126 * t690 - t125 * t691;
-    let t717 = t125 * t689 - t32 * t691 + t28 * t692;
-    let t718 = t126 * t689 - t24 * t692 + t32 * t690;
-    let t719 = t127 * t689 - t28 * t690 + t24 * t691;
+    let t702 = fma(-2.0 * t140, t171, fma(2.0, t174, fma(-2.0, t169, 2.0 * t168)))
+        + t621;
+    let t119_f = fma(-t130, t152, fma(t129, t153, fma(-t128, t151, t130 * t149)));
+    let t703 = fma(-t140, t172, fma(-t141, t171, t119_f)) + t622;
+    let t120_f = fma(-t130, t153, fma(t129, t154, fma(-t129, t149, t128 * t150)));
+    let t704 = fma(-t140, t173, fma(-t142, t171, t120_f)) + t623;
+    let t705 = fma(-2.0 * t141, t172, fma(2.0, t174, fma(-2.0, t170, 2.0 * t169)))
+        + t624;
+    let t121_f = fma(-t128, t154, fma(t130, t151, fma(-t129, t150, t128 * t152)));
+    let t706 = fma(-t141, t173, fma(-t142, t172, t121_f)) + t625;
+    let t707 = fma(-2.0 * t142, t173, fma(2.0, t174, fma(-2.0, t168, 2.0 * t170)))
+        + t626;
+    let t122_f = fma(t133, t156, fma(t130, t161, fma(t129, t160, t128 * t159)));
+    let t708 = fma(-t132, t157, t122_f) + t627;
+    let t123_f = fma(t131, t157, fma(t130, t163, fma(t129, t162, t128 * t160)));
+    let t709 = fma(-t133, t155, t123_f) + t628;
+    let t124_f = fma(t132, t155, fma(t130, t164, fma(t129, t163, t128 * t161)));
+    let t710 = fma(-t131, t156, t124_f) + t629;
+    let t711 = fma(t129, t157, fma(-t130, t156, p.m3 * t131)) + t630;
+    let t712 = fma(t130, t155, fma(-t128, t157, p.m3 * t132)) + t631;
+    let t713 = fma(t128, t156, fma(-t129, t155, p.m3 * t133)) + t632;
+    let t125_f = fma(t127, t691, fma(t32, t695, fma(t28, t694, t24 * t693)));
+    let t714 = fma(-t126, t692, t125_f);
+    let t126_f = fma(t125, t692, fma(t32, t697, fma(t28, t696, t24 * t694)));
+    let t715 = fma(-t127, t690, t126_f);
+    let t127_f = fma(t126, t690, fma(t32, t698, fma(t28, t697, t24 * t695)));
+    let t716 = fma(-t125, t691, t127_f);
+    let t717 = fma(t28, t692, fma(-t32, t691, t125 * t689));
+    let t718 = fma(t32, t690, fma(-t24, t692, t126 * t689));
+    let t719 = fma(t24, t691, fma(-t28, t690, t127 * t689));
     let t720 = t24 * t702;
     let t721 = t28 * t703;
     let t722 = t32 * t704;
@@ -6763,17 +8315,22 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t752 = t32 * t712;
     let t753 = t32 * t711;
     let t754 = t24 * t713;
-    let t755 = t134 * t695 + t135 * t697 + t136 * t698 + t138 * t690 - t137 * t691
-        + 0.5 * t726 + 0.5 * t727 + 0.5 * t728 + 0.5 * t733 - 0.5 * t734 + 0.5 * t743
-        - 0.5 * t744 + 0.5 * t749 - 0.5 * t750;
-    let t756 = 0.5 * t720 + 0.5 * t721 + 0.5 * t722 + 0.5 * t729 - 0.5 * t730
-        - 0.5 * t739 + 0.5 * t740 - 0.5 * t745 + 0.5 * t746;
-    let t757 = 0.5 * t723 + 0.5 * t724 + 0.5 * t725 + 0.5 * t731 - 0.5 * t732
-        - 0.5 * t741 + 0.5 * t742 - 0.5 * t747 + 0.5 * t748;
-    let t758 = 0.5 * t726 + 0.5 * t727 + 0.5 * t728 + 0.5 * t733 - 0.5 * t734
-        - 0.5 * t743 + 0.5 * t744 - 0.5 * t749 + 0.5 * t750;
-    let t759 = 0.5 * t736 - 0.5 * t735 - 0.5 * t751 + 0.5 * t752;
-    let t760 = 0.5 * t738 - 0.5 * t737 - 0.5 * t753 + 0.5 * t754;
+    let t128_f = fma(t138, t690, fma(t136, t698, fma(t135, t697, t134 * t695)));
+    let t129_f = fma(0.5, t727, fma(0.5, t726, fma(-t137, t691, t128_f)));
+    let t130_f = fma(-0.5, t734, fma(0.5, t733, fma(0.5, t728, t129_f)));
+    let t131_f = fma(0.5, t749, fma(-0.5, t744, fma(0.5, t743, t130_f)));
+    let t755 = fma(-0.5, t750, t131_f);
+    let t132_f = fma(0.5, t729, fma(0.5, t722, fma(0.5, t721, 0.5 * t720)));
+    let t133_f = fma(0.5, t740, fma(-0.5, t739, fma(-0.5, t730, t132_f)));
+    let t756 = fma(0.5, t746, fma(-0.5, t745, t133_f));
+    let t134_f = fma(0.5, t731, fma(0.5, t725, fma(0.5, t724, 0.5 * t723)));
+    let t135_f = fma(0.5, t742, fma(-0.5, t741, fma(-0.5, t732, t134_f)));
+    let t757 = fma(0.5, t748, fma(-0.5, t747, t135_f));
+    let t136_f = fma(0.5, t733, fma(0.5, t728, fma(0.5, t727, 0.5 * t726)));
+    let t137_f = fma(0.5, t744, fma(-0.5, t743, fma(-0.5, t734, t136_f)));
+    let t758 = fma(0.5, t750, fma(-0.5, t749, t137_f));
+    let t759 = fma(0.5, t752, fma(-0.5, t751, fma(-0.5, t735, 0.5 * t736)));
+    let t760 = fma(0.5, t754, fma(-0.5, t753, fma(-0.5, t737, 0.5 * t738)));
     let t761 = p.m2 + t689;
     let t762 = t105 + t690;
     let t763 = t106 + t691;
@@ -6783,145 +8340,216 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t767 = t113 + t697;
     let t768 = t114 + t698;
     let t769 = t123 + t701;
-    let t770 = (dq1 * t99 - t81 * t101 + t82 * t103 - dq1 * t102 - t92 * t121
-        - t91 * t122) + t703;
-    let t771 = (t81 * t111 + t82 * t113 + dq1 * t114 + t84 * t105 - t83 * t106) + t710;
-    let t772 = (t81 * t106 - t82 * t105) + t713;
-    let t773 = t14 * (t109 + t693) + t13 * t765 - t80 * t764;
-    let t774 = t14 * t765 + t13 * (t112 + t696) + t79 * t764;
-    let t775 = t14 * t766 + t13 * t767 + t80 * t762 - t79 * t763;
-    let t776 = t79 * t761 + t13 * t764;
-    let t777 = t80 * t761 - t14 * t764;
-    let t778 = t14
-        * ((t81 * t100 - t82 * t99 + t82 * t104 - dq1 * t103 - t93 * t121 - t91 * t123)
-            + t704);
-    let t779 = t13
-        * ((t81 * t102 - t82 * t100 + dq1 * t101 - t81 * t104 - t93 * t122 - t92 * t123)
-            + t706);
+    let t138_f = fma(-dq1, t102, fma(t82, t103, fma(-t81, t101, dq1 * t99)));
+    let t770 = fma(-t91, t122, fma(-t92, t121, t138_f)) + t703;
+    let t139_f = fma(t84, t105, fma(dq1, t114, fma(t82, t113, t81 * t111)));
+    let t771 = fma(-t83, t106, t139_f) + t710;
+    let t772 = fma(-t82, t105, t81 * t106) + t713;
+    let t773 = fma(-t80, t764, fma(t13, t765, t14 * (t109 + t693)));
+    let t774 = fma(t79, t764, fma(t13, t112 + t696, t14 * t765));
+    let t775 = fma(-t79, t763, fma(t80, t762, fma(t13, t767, t14 * t766)));
+    let t776 = fma(t13, t764, t79 * t761);
+    let t777 = fma(-t14, t764, t80 * t761);
+    let t140_f = fma(-dq1, t103, fma(t82, t104, fma(-t82, t99, t81 * t100)));
+    let t778 = t14 * (fma(-t91, t123, fma(-t93, t121, t140_f)) + t704);
+    let t141_f = fma(-t81, t104, fma(dq1, t101, fma(-t82, t100, t81 * t102)));
+    let t779 = t13 * (fma(-t92, t123, fma(-t93, t122, t141_f)) + t706);
     let t780 = t80 * (t121 + t699);
     let t781 = t79 * (t122 + t700);
-    let t782 = t14 * ((t81 * t110 + t82 * t112 + dq1 * t113 + t83 * t107) + t709);
-    let t783 = t13 * ((t81 * t109 + t82 * t110 + dq1 * t111 - t84 * t107) + t708);
-    let t784 = t79 * ((p.m2 * t84 - t81 * t107 + dq1 * t105) + t712);
-    let t785 = t80 * ((p.m2 * t83 - dq1 * t106 + t82 * t107) + t711);
-    let t786 = t85 * t766 + t86 * t767 + t87 * t768 + t89 * t762 - t88 * t763
-        + 0.5 * t778 + 0.5 * t779 + 0.5 * t780 - 0.5 * t781 + 0.5 * t782 - 0.5 * t783
-        + 0.5 * t784 - 0.5 * t785;
-    let t787 = 0.5 * t778 + 0.5 * t779 + 0.5 * t780 - 0.5 * t781 - 0.5 * t782
-        + 0.5 * t783 - 0.5 * t784 + 0.5 * t785;
-    let t788 = (p.i1zz + p.m1 * (t76 * t76 + t77 * t77 + t78 * t78) - t78 * (p.m1 * t78))
-        + t768;
+    let t782 = t14 * (fma(t83, t107, fma(dq1, t113, fma(t82, t112, t81 * t110))) + t709);
+    let t783 = t13
+        * (fma(-t84, t107, fma(dq1, t111, fma(t82, t110, t81 * t109))) + t708);
+    let t784 = t79 * (fma(dq1, t105, fma(-t81, t107, p.m2 * t84)) + t712);
+    let t785 = t80 * (fma(t82, t107, fma(-dq1, t106, p.m2 * t83)) + t711);
+    let t142_f = fma(t89, t762, fma(t87, t768, fma(t86, t767, t85 * t766)));
+    let t143_f = fma(0.5, t779, fma(0.5, t778, fma(-t88, t763, t142_f)));
+    let t144_f = fma(0.5, t782, fma(-0.5, t781, fma(0.5, t780, t143_f)));
+    let t786 = fma(-0.5, t785, fma(0.5, t784, fma(-0.5, t783, t144_f)));
+    let t145_f = fma(-0.5, t781, fma(0.5, t780, fma(0.5, t779, 0.5 * t778)));
+    let t146_f = fma(-0.5, t784, fma(0.5, t783, fma(-0.5, t782, t145_f)));
+    let t787 = fma(0.5, t785, t146_f);
+    let t788 = fma(
+        -t78,
+        p.m1 * t78,
+        fma(p.m1, fma(t78, t78, fma(t77, t77, t76 * t76)), p.i1zz),
+    ) + t768;
     let t789 = 0.5
-        * (2.0 * p.m1 * (t76 * (-dq1 * t77) + t77 * (dq1 * t76))
-            + ((2.0 * t120 - 2.0 * t118 + 2.0 * t124 - 2.0 * t93 * t123) + t707));
-    let t790 = t85 * t773 + t86 * t774 + t87 * t775 + t88 * t776 + t89 * t777
-        + t90 * (t14 * t763 - t13 * t762)
-        + t14
-            * (0.5 * t14
-                * ((2.0 * t118 - 2.0 * t119 + 2.0 * t124 - 2.0 * t91 * t121) + t702)
-                + 0.5 * t13 * t770 - 0.5 * t80 * t769 - 0.5 * t13 * t771
-                - 0.5 * t80 * t772)
-        + t13
-            * (0.5 * t14 * t770
-                + 0.5 * t13
-                    * ((2.0 * t119 - 2.0 * t120 + 2.0 * t124 - 2.0 * t92 * t122) + t705)
-                + 0.5 * t79 * t769 + 0.5 * t14 * t771 + 0.5 * t79 * t772)
-        + t79 * (0.5 * t13 * t769 - 0.5 * t13 * t772)
-        + t80 * (0.5 * t14 * t772 - 0.5 * t14 * t769);
-    let t791 = t14
-        * (t134 * t693 + t135 * t694 + t136 * t695 + t139 * t691 - t138 * t692
-            + 0.5 * t720 + 0.5 * t721 + 0.5 * t722 + 0.5 * t729 - 0.5 * t730 + 0.5 * t739
-            - 0.5 * t740 + 0.5 * t745 - 0.5 * t746)
-        + t13
-            * (t134 * t694 + t135 * t696 + t136 * t697 + t137 * t692 - t139 * t690
-                + 0.5 * t723 + 0.5 * t724 + 0.5 * t725 + 0.5 * t731 - 0.5 * t732
-                + 0.5 * t741 - 0.5 * t742 + 0.5 * t747 - 0.5 * t748)
-        + t79
-            * (t137 * t689 - t136 * t691 + t135 * t692 - 0.5 * t735 + 0.5 * t736
-                + 0.5 * t751 - 0.5 * t752)
-        + t80
-            * (t138 * t689 - t134 * t692 + t136 * t690 - 0.5 * t737 + 0.5 * t738
-                + 0.5 * t753 - 0.5 * t754);
-    let t792 = t14 * t678 + t13 * t679 + t79 * t681 + t80 * t682;
-    let t793 = t14 * t596 + t13 * t597 + t79 * t599 + t80 * t600;
-    let t794 = t14 * t514 + t13 * t515 + t79 * t517 + t80 * t518;
-    let t795 = t14 * t432 + t13 * t433 + t79 * t435 + t80 * t436;
-    let t796 = t85 * t714 + t86 * t715 + t87 * t716 + t88 * t717 + t89 * t718
-        + t90 * t719 + t14 * t756 + t13 * t757 + t79 * t759 + t80 * t760;
-    let t797 = t134 * t714 + t135 * t715 + t136 * t716 + t137 * t717 + t138 * t718
-        + t139 * t719 + t24 * t756 + t28 * t757 + t32 * t758 + t125 * t759 + t126 * t760
-        + t127
-            * (0.5 * t24 * t700 - 0.5 * t28 * t699 - 0.5 * t24 * t712
-                + 0.5 * t28 * t711);
-    let t798 = t24 * t678 + t28 * t679 + t32 * t680 + t125 * t681 + t126 * t682
-        + t127
-            * (t189 * t608 - t185 * t609 + t184 * t610 - 0.5 * t658 + 0.5 * t659
-                + 0.5 * t676 - 0.5 * t677);
-    let t799 = t24 * t596 + t28 * t597 + t32 * t598 + t125 * t599 + t126 * t600
-        + t127 * t601;
-    let t800 = t24 * t514 + t28 * t515 + t32 * t516 + t125 * t517 + t126 * t518
-        + t127 * t519;
-    let t801 = t24 * t432 + t28 * t433 + t32 * t434 + t125 * t435 + t126 * t436
-        + t127 * t437;
-    let t802 = t85 * t633 + t86 * t634 + t87 * t635 + t88 * t636 + t89 * t637
-        + t90 * t638 + t14 * t683 + t13 * t684 + t79 * t686 + t80 * t687;
-    let t803 = t134 * t633 + t135 * t634 + t136 * t635 + t137 * t636 + t138 * t637
-        + t139 * t638 + t24 * t683 + t28 * t684 + t32 * t685 + t125 * t686 + t126 * t687
-        + t127 * t688;
-    let t804 = t184 * t633 + t185 * t634 + t186 * t635 + t187 * t636 + t188 * t637
-        + t189 * t638 + t36 * t683 + t40 * t684 + t44 * t685 + t175 * t686 + t176 * t687
-        + t177 * t688;
-    let t805 = t36 * t596 + t40 * t597 + t44 * t598 + t175 * t599 + t176 * t600
-        + t177 * t601;
-    let t806 = t36 * t514 + t40 * t515 + t44 * t516 + t175 * t517 + t176 * t518
-        + t177 * t519;
-    let t807 = t36 * t432 + t40 * t433 + t44 * t434 + t175 * t435 + t176 * t436
-        + t177 * t437;
-    let t808 = t85 * t551 + t86 * t552 + t87 * t553 + t88 * t554 + t89 * t555
-        + t90 * t556 + t14 * t602 + t13 * t603 + t79 * t605 + t80 * t606;
-    let t809 = t134 * t551 + t135 * t552 + t136 * t553 + t137 * t554 + t138 * t555
-        + t139 * t556 + t24 * t602 + t28 * t603 + t32 * t604 + t125 * t605 + t126 * t606
-        + t127 * t607;
-    let t810 = t184 * t551 + t185 * t552 + t186 * t553 + t187 * t554 + t188 * t555
-        + t189 * t556 + t36 * t602 + t40 * t603 + t44 * t604 + t175 * t605 + t176 * t606
-        + t177 * t607;
-    let t811 = t234 * t551 + t235 * t552 + t236 * t553 + t237 * t554 + t238 * t555
-        + t239 * t556 + t35 * t602 + t39 * t603 + t43 * t604 + t225 * t605 + t226 * t606
-        + t227 * t607;
-    let t812 = t35 * t514 + t39 * t515 + t43 * t516 + t225 * t517 + t226 * t518
-        + t227 * t519;
-    let t813 = t35 * t432 + t39 * t433 + t43 * t434 + t225 * t435 + t226 * t436
-        + t227 * t437;
-    let t814 = t85 * t469 + t86 * t470 + t87 * t471 + t88 * t472 + t89 * t473
-        + t90 * t474 + t14 * t520 + t13 * t521 + t79 * t523 + t80 * t524;
-    let t815 = t134 * t469 + t135 * t470 + t136 * t471 + t137 * t472 + t138 * t473
-        + t139 * t474 + t24 * t520 + t28 * t521 + t32 * t522 + t125 * t523 + t126 * t524
-        + t127 * t525;
-    let t816 = t184 * t469 + t185 * t470 + t186 * t471 + t187 * t472 + t188 * t473
-        + t189 * t474 + t36 * t520 + t40 * t521 + t44 * t522 + t175 * t523 + t176 * t524
-        + t177 * t525;
-    let t817 = t234 * t469 + t235 * t470 + t236 * t471 + t237 * t472 + t238 * t473
-        + t239 * t474 + t35 * t520 + t39 * t521 + t43 * t522 + t225 * t523 + t226 * t524
-        + t227 * t525;
-    let t818 = t284 * t469 + t285 * t470 + t286 * t471 + t287 * t472 + t288 * t473
-        + t289 * t474 + t57 * t520 + t60 * t521 + t63 * t522 + t275 * t523 + t276 * t524
-        + t277 * t525;
-    let t819 = t57 * t432 + t60 * t433 + t63 * t434 + t275 * t435 + t276 * t436
-        + t277 * t437;
-    let t820 = t85 * t387 + t86 * t388 + t87 * t389 + t88 * t390 + t89 * t391
-        + t90 * t392 + t14 * t438 + t13 * t439 + t79 * t441 + t80 * t442;
-    let t821 = t134 * t387 + t135 * t388 + t136 * t389 + t137 * t390 + t138 * t391
-        + t139 * t392 + t24 * t438 + t28 * t439 + t32 * t440 + t125 * t441 + t126 * t442
-        + t127 * t443;
-    let t822 = t184 * t387 + t185 * t388 + t186 * t389 + t187 * t390 + t188 * t391
-        + t189 * t392 + t36 * t438 + t40 * t439 + t44 * t440 + t175 * t441 + t176 * t442
-        + t177 * t443;
-    let t823 = t234 * t387 + t235 * t388 + t236 * t389 + t237 * t390 + t238 * t391
-        + t239 * t392 + t35 * t438 + t39 * t439 + t43 * t440 + t225 * t441 + t226 * t442
-        + t227 * t443;
-    let t824 = t284 * t387 + t285 * t388 + t286 * t389 + t287 * t390 + t288 * t391
-        + t289 * t392 + t57 * t438 + t60 * t439 + t63 * t440 + t275 * t441 + t276 * t442
-        + t277 * t443;
+        * fma(
+            2.0 * p.m1,
+            fma(t77, dq1 * t76, t76 * (-dq1 * t77)),
+            fma(-2.0 * t93, t123, fma(2.0, t124, fma(-2.0, t118, 2.0 * t120))) + t707,
+        );
+    let t147_f = fma(
+        -0.5 * t13,
+        t771,
+        fma(
+            -0.5 * t80,
+            t769,
+            fma(
+                0.5 * t13,
+                t770,
+                0.5 * t14
+                    * (fma(-2.0 * t91, t121, fma(2.0, t124, fma(-2.0, t119, 2.0 * t118)))
+                        + t702),
+            ),
+        ),
+    );
+    let t148_f = fma(
+        0.5 * t14,
+        t771,
+        fma(
+            0.5 * t79,
+            t769,
+            fma(
+                0.5 * t13,
+                fma(-2.0 * t92, t122, fma(2.0, t124, fma(-2.0, t120, 2.0 * t119)))
+                    + t705,
+                0.5 * t14 * t770,
+            ),
+        ),
+    );
+    let t149_f = fma(t88, t776, fma(t87, t775, fma(t86, t774, t85 * t773)));
+    let t150_f = fma(
+        t14,
+        fma(-0.5 * t80, t772, t147_f),
+        fma(t90, fma(-t13, t762, t14 * t763), fma(t89, t777, t149_f)),
+    );
+    let t790 = fma(
+        t80,
+        fma(-0.5 * t14, t769, 0.5 * t14 * t772),
+        fma(
+            t79,
+            fma(-0.5 * t13, t772, 0.5 * t13 * t769),
+            fma(t13, fma(0.5 * t79, t772, t148_f), t150_f),
+        ),
+    );
+    let t151_f = fma(t139, t691, fma(t136, t695, fma(t135, t694, t134 * t693)));
+    let t152_f = fma(0.5, t721, fma(0.5, t720, fma(-t138, t692, t151_f)));
+    let t153_f = fma(-0.5, t730, fma(0.5, t729, fma(0.5, t722, t152_f)));
+    let t154_f = fma(0.5, t745, fma(-0.5, t740, fma(0.5, t739, t153_f)));
+    let t155_f = fma(t137, t692, fma(t136, t697, fma(t135, t696, t134 * t694)));
+    let t156_f = fma(0.5, t724, fma(0.5, t723, fma(-t139, t690, t155_f)));
+    let t157_f = fma(-0.5, t732, fma(0.5, t731, fma(0.5, t725, t156_f)));
+    let t158_f = fma(0.5, t747, fma(-0.5, t742, fma(0.5, t741, t157_f)));
+    let t159_f = fma(-0.5, t735, fma(t135, t692, fma(-t136, t691, t137 * t689)));
+    let t160_f = fma(-0.5, t737, fma(t136, t690, fma(-t134, t692, t138 * t689)));
+    let t791 = fma(
+        t80,
+        fma(-0.5, t754, fma(0.5, t753, fma(0.5, t738, t160_f))),
+        fma(
+            t79,
+            fma(-0.5, t752, fma(0.5, t751, fma(0.5, t736, t159_f))),
+            fma(t13, fma(-0.5, t748, t158_f), t14 * fma(-0.5, t746, t154_f)),
+        ),
+    );
+    let t792 = fma(t80, t682, fma(t79, t681, fma(t13, t679, t14 * t678)));
+    let t793 = fma(t80, t600, fma(t79, t599, fma(t13, t597, t14 * t596)));
+    let t794 = fma(t80, t518, fma(t79, t517, fma(t13, t515, t14 * t514)));
+    let t795 = fma(t80, t436, fma(t79, t435, fma(t13, t433, t14 * t432)));
+    let t161_f = fma(t88, t717, fma(t87, t716, fma(t86, t715, t85 * t714)));
+    let t162_f = fma(t14, t756, fma(t90, t719, fma(t89, t718, t161_f)));
+    let t796 = fma(t80, t760, fma(t79, t759, fma(t13, t757, t162_f)));
+    let t163_f = fma(t137, t717, fma(t136, t716, fma(t135, t715, t134 * t714)));
+    let t164_f = fma(t24, t756, fma(t139, t719, fma(t138, t718, t163_f)));
+    let t165_f = fma(t125, t759, fma(t32, t758, fma(t28, t757, t164_f)));
+    let t797 = fma(
+        t127,
+        fma(
+            0.5 * t28,
+            t711,
+            fma(-0.5 * t24, t712, fma(-0.5 * t28, t699, 0.5 * t24 * t700)),
+        ),
+        fma(t126, t760, t165_f),
+    );
+    let t166_f = fma(-0.5, t658, fma(t184, t610, fma(-t185, t609, t189 * t608)));
+    let t167_f = fma(t125, t681, fma(t32, t680, fma(t28, t679, t24 * t678)));
+    let t798 = fma(
+        t127,
+        fma(-0.5, t677, fma(0.5, t676, fma(0.5, t659, t166_f))),
+        fma(t126, t682, t167_f),
+    );
+    let t168_f = fma(t125, t599, fma(t32, t598, fma(t28, t597, t24 * t596)));
+    let t799 = fma(t127, t601, fma(t126, t600, t168_f));
+    let t169_f = fma(t125, t517, fma(t32, t516, fma(t28, t515, t24 * t514)));
+    let t800 = fma(t127, t519, fma(t126, t518, t169_f));
+    let t170_f = fma(t125, t435, fma(t32, t434, fma(t28, t433, t24 * t432)));
+    let t801 = fma(t127, t437, fma(t126, t436, t170_f));
+    let t171_f = fma(t88, t636, fma(t87, t635, fma(t86, t634, t85 * t633)));
+    let t172_f = fma(t14, t683, fma(t90, t638, fma(t89, t637, t171_f)));
+    let t802 = fma(t80, t687, fma(t79, t686, fma(t13, t684, t172_f)));
+    let t173_f = fma(t137, t636, fma(t136, t635, fma(t135, t634, t134 * t633)));
+    let t174_f = fma(t24, t683, fma(t139, t638, fma(t138, t637, t173_f)));
+    let t175_f = fma(t125, t686, fma(t32, t685, fma(t28, t684, t174_f)));
+    let t803 = fma(t127, t688, fma(t126, t687, t175_f));
+    let t176_f = fma(t187, t636, fma(t186, t635, fma(t185, t634, t184 * t633)));
+    let t177_f = fma(t36, t683, fma(t189, t638, fma(t188, t637, t176_f)));
+    let t178_f = fma(t175, t686, fma(t44, t685, fma(t40, t684, t177_f)));
+    let t804 = fma(t177, t688, fma(t176, t687, t178_f));
+    let t179_f = fma(t175, t599, fma(t44, t598, fma(t40, t597, t36 * t596)));
+    let t805 = fma(t177, t601, fma(t176, t600, t179_f));
+    let t180_f = fma(t175, t517, fma(t44, t516, fma(t40, t515, t36 * t514)));
+    let t806 = fma(t177, t519, fma(t176, t518, t180_f));
+    let t181_f = fma(t175, t435, fma(t44, t434, fma(t40, t433, t36 * t432)));
+    let t807 = fma(t177, t437, fma(t176, t436, t181_f));
+    let t182_f = fma(t88, t554, fma(t87, t553, fma(t86, t552, t85 * t551)));
+    let t183_f = fma(t14, t602, fma(t90, t556, fma(t89, t555, t182_f)));
+    let t808 = fma(t80, t606, fma(t79, t605, fma(t13, t603, t183_f)));
+    let t184_f = fma(t137, t554, fma(t136, t553, fma(t135, t552, t134 * t551)));
+    let t185_f = fma(t24, t602, fma(t139, t556, fma(t138, t555, t184_f)));
+    let t186_f = fma(t125, t605, fma(t32, t604, fma(t28, t603, t185_f)));
+    let t809 = fma(t127, t607, fma(t126, t606, t186_f));
+    let t187_f = fma(t187, t554, fma(t186, t553, fma(t185, t552, t184 * t551)));
+    let t188_f = fma(t36, t602, fma(t189, t556, fma(t188, t555, t187_f)));
+    let t189_f = fma(t175, t605, fma(t44, t604, fma(t40, t603, t188_f)));
+    let t810 = fma(t177, t607, fma(t176, t606, t189_f));
+    let t190_f = fma(t237, t554, fma(t236, t553, fma(t235, t552, t234 * t551)));
+    let t191_f = fma(t35, t602, fma(t239, t556, fma(t238, t555, t190_f)));
+    let t192_f = fma(t225, t605, fma(t43, t604, fma(t39, t603, t191_f)));
+    let t811 = fma(t227, t607, fma(t226, t606, t192_f));
+    let t193_f = fma(t225, t517, fma(t43, t516, fma(t39, t515, t35 * t514)));
+    let t812 = fma(t227, t519, fma(t226, t518, t193_f));
+    let t194_f = fma(t225, t435, fma(t43, t434, fma(t39, t433, t35 * t432)));
+    let t813 = fma(t227, t437, fma(t226, t436, t194_f));
+    let t195_f = fma(t88, t472, fma(t87, t471, fma(t86, t470, t85 * t469)));
+    let t196_f = fma(t14, t520, fma(t90, t474, fma(t89, t473, t195_f)));
+    let t814 = fma(t80, t524, fma(t79, t523, fma(t13, t521, t196_f)));
+    let t197_f = fma(t137, t472, fma(t136, t471, fma(t135, t470, t134 * t469)));
+    let t198_f = fma(t24, t520, fma(t139, t474, fma(t138, t473, t197_f)));
+    let t199_f = fma(t125, t523, fma(t32, t522, fma(t28, t521, t198_f)));
+    let t815 = fma(t127, t525, fma(t126, t524, t199_f));
+    let t200_f = fma(t187, t472, fma(t186, t471, fma(t185, t470, t184 * t469)));
+    let t201_f = fma(t36, t520, fma(t189, t474, fma(t188, t473, t200_f)));
+    let t202_f = fma(t175, t523, fma(t44, t522, fma(t40, t521, t201_f)));
+    let t816 = fma(t177, t525, fma(t176, t524, t202_f));
+    let t203_f = fma(t237, t472, fma(t236, t471, fma(t235, t470, t234 * t469)));
+    let t204_f = fma(t35, t520, fma(t239, t474, fma(t238, t473, t203_f)));
+    let t205_f = fma(t225, t523, fma(t43, t522, fma(t39, t521, t204_f)));
+    let t817 = fma(t227, t525, fma(t226, t524, t205_f));
+    let t206_f = fma(t287, t472, fma(t286, t471, fma(t285, t470, t284 * t469)));
+    let t207_f = fma(t57, t520, fma(t289, t474, fma(t288, t473, t206_f)));
+    let t208_f = fma(t275, t523, fma(t63, t522, fma(t60, t521, t207_f)));
+    let t818 = fma(t277, t525, fma(t276, t524, t208_f));
+    let t209_f = fma(t275, t435, fma(t63, t434, fma(t60, t433, t57 * t432)));
+    let t819 = fma(t277, t437, fma(t276, t436, t209_f));
+    let t210_f = fma(t88, t390, fma(t87, t389, fma(t86, t388, t85 * t387)));
+    let t211_f = fma(t14, t438, fma(t90, t392, fma(t89, t391, t210_f)));
+    let t820 = fma(t80, t442, fma(t79, t441, fma(t13, t439, t211_f)));
+    let t212_f = fma(t137, t390, fma(t136, t389, fma(t135, t388, t134 * t387)));
+    let t213_f = fma(t24, t438, fma(t139, t392, fma(t138, t391, t212_f)));
+    let t214_f = fma(t125, t441, fma(t32, t440, fma(t28, t439, t213_f)));
+    let t821 = fma(t127, t443, fma(t126, t442, t214_f));
+    let t215_f = fma(t187, t390, fma(t186, t389, fma(t185, t388, t184 * t387)));
+    let t216_f = fma(t36, t438, fma(t189, t392, fma(t188, t391, t215_f)));
+    let t217_f = fma(t175, t441, fma(t44, t440, fma(t40, t439, t216_f)));
+    let t822 = fma(t177, t443, fma(t176, t442, t217_f));
+    let t218_f = fma(t237, t390, fma(t236, t389, fma(t235, t388, t234 * t387)));
+    let t219_f = fma(t35, t438, fma(t239, t392, fma(t238, t391, t218_f)));
+    let t220_f = fma(t225, t441, fma(t43, t440, fma(t39, t439, t219_f)));
+    let t823 = fma(t227, t443, fma(t226, t442, t220_f));
+    let t221_f = fma(t287, t390, fma(t286, t389, fma(t285, t388, t284 * t387)));
+    let t222_f = fma(t57, t438, fma(t289, t392, fma(t288, t391, t221_f)));
+    let t223_f = fma(t275, t441, fma(t63, t440, fma(t60, t439, t222_f)));
+    let t824 = fma(t277, t443, fma(t276, t442, t223_f));
     let t825 = 1.0 / t788;
     let t826 = t775 * t825;
     let t827 = t716 * t825;
@@ -6929,69 +8557,111 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t829 = t553 * t825;
     let t830 = t471 * t825;
     let t831 = t389 * t825;
-    let t832 = t14 * t773 + t13 * t774 + t79 * t776 + t80 * t777 - t788 * t826 * t826;
+    let t224_f = fma(t80, t777, fma(t79, t776, fma(t13, t774, t14 * t773)));
+    let t832 = fma(-t788 * t826, t826, t224_f);
     let t833 = 1.0 / t832;
-    let t834 = t833
-        * (t14 * t714 + t13 * t715 + t79 * t717 + t80 * t718 - t788 * t826 * t827);
-    let t835 = t833
-        * (t14 * t633 + t13 * t634 + t79 * t636 + t80 * t637 - t788 * t826 * t828);
-    let t836 = t833
-        * (t14 * t551 + t13 * t552 + t79 * t554 + t80 * t555 - t788 * t826 * t829);
-    let t837 = t833
-        * (t14 * t469 + t13 * t470 + t79 * t472 + t80 * t473 - t788 * t826 * t830);
-    let t838 = t833
-        * (t14 * t387 + t13 * t388 + t79 * t390 + t80 * t391 - t788 * t826 * t831);
-    let t839 = t24 * t714 + t28 * t715 + t32 * t716 + t125 * t717 + t126 * t718
-        + t127 * t719 - t788 * t827 * t827 - t832 * t834 * t834;
+    let t225_f = fma(t80, t718, fma(t79, t717, fma(t13, t715, t14 * t714)));
+    let t834 = t833 * fma(-t788 * t826, t827, t225_f);
+    let t226_f = fma(t80, t637, fma(t79, t636, fma(t13, t634, t14 * t633)));
+    let t835 = t833 * fma(-t788 * t826, t828, t226_f);
+    let t227_f = fma(t80, t555, fma(t79, t554, fma(t13, t552, t14 * t551)));
+    let t836 = t833 * fma(-t788 * t826, t829, t227_f);
+    let t228_f = fma(t80, t473, fma(t79, t472, fma(t13, t470, t14 * t469)));
+    let t837 = t833 * fma(-t788 * t826, t830, t228_f);
+    let t229_f = fma(t80, t391, fma(t79, t390, fma(t13, t388, t14 * t387)));
+    let t838 = t833 * fma(-t788 * t826, t831, t229_f);
+    let t230_f = fma(t125, t717, fma(t32, t716, fma(t28, t715, t24 * t714)));
+    let t231_f = fma(-t788 * t827, t827, fma(t127, t719, fma(t126, t718, t230_f)));
+    let t839 = fma(-t832 * t834, t834, t231_f);
     let t840 = 1.0 / t839;
-    let t841 = t840
-        * (t24 * t633 + t28 * t634 + t32 * t635 + t125 * t636 + t126 * t637 + t127 * t638
-            - t788 * t827 * t828 - t832 * t834 * t835);
-    let t842 = t840
-        * (t24 * t551 + t28 * t552 + t32 * t553 + t125 * t554 + t126 * t555 + t127 * t556
-            - t788 * t827 * t829 - t832 * t834 * t836);
-    let t843 = t840
-        * (t24 * t469 + t28 * t470 + t32 * t471 + t125 * t472 + t126 * t473 + t127 * t474
-            - t788 * t827 * t830 - t832 * t834 * t837);
-    let t844 = t840
-        * (t24 * t387 + t28 * t388 + t32 * t389 + t125 * t390 + t126 * t391 + t127 * t392
-            - t788 * t827 * t831 - t832 * t834 * t838);
-    let t845 = t36 * t633 + t40 * t634 + t44 * t635 + t175 * t636 + t176 * t637
-        + t177 * t638 - t788 * t828 * t828 - t832 * t835 * t835 - t839 * t841 * t841;
+    let t232_f = fma(t125, t636, fma(t32, t635, fma(t28, t634, t24 * t633)));
+    let t233_f = fma(-t788 * t827, t828, fma(t127, t638, fma(t126, t637, t232_f)));
+    let t841 = t840 * fma(-t832 * t834, t835, t233_f);
+    let t234_f = fma(t125, t554, fma(t32, t553, fma(t28, t552, t24 * t551)));
+    let t235_f = fma(-t788 * t827, t829, fma(t127, t556, fma(t126, t555, t234_f)));
+    let t842 = t840 * fma(-t832 * t834, t836, t235_f);
+    let t236_f = fma(t125, t472, fma(t32, t471, fma(t28, t470, t24 * t469)));
+    let t237_f = fma(-t788 * t827, t830, fma(t127, t474, fma(t126, t473, t236_f)));
+    let t843 = t840 * fma(-t832 * t834, t837, t237_f);
+    let t238_f = fma(t125, t390, fma(t32, t389, fma(t28, t388, t24 * t387)));
+    let t239_f = fma(-t788 * t827, t831, fma(t127, t392, fma(t126, t391, t238_f)));
+    let t844 = t840 * fma(-t832 * t834, t838, t239_f);
+    let t240_f = fma(t175, t636, fma(t44, t635, fma(t40, t634, t36 * t633)));
+    let t241_f = fma(-t788 * t828, t828, fma(t177, t638, fma(t176, t637, t240_f)));
+    let t845 = fma(-t839 * t841, t841, fma(-t832 * t835, t835, t241_f));
     let t846 = 1.0 / t845;
-    let t847 = t846
-        * (t36 * t551 + t40 * t552 + t44 * t553 + t175 * t554 + t176 * t555 + t177 * t556
-            - t788 * t828 * t829 - t832 * t835 * t836 - t839 * t841 * t842);
-    let t848 = t846
-        * (t36 * t469 + t40 * t470 + t44 * t471 + t175 * t472 + t176 * t473 + t177 * t474
-            - t788 * t828 * t830 - t832 * t835 * t837 - t839 * t841 * t843);
-    let t849 = t846
-        * (t36 * t387 + t40 * t388 + t44 * t389 + t175 * t390 + t176 * t391 + t177 * t392
-            - t788 * t828 * t831 - t832 * t835 * t838 - t839 * t841 * t844);
-    let t850 = t35 * t551 + t39 * t552 + t43 * t553 + t225 * t554 + t226 * t555
-        + t227 * t556 - t788 * t829 * t829 - t832 * t836 * t836 - t839 * t842 * t842
-        - t845 * t847 * t847;
+    let t242_f = fma(t175, t554, fma(t44, t553, fma(t40, t552, t36 * t551)));
+    let t243_f = fma(-t788 * t828, t829, fma(t177, t556, fma(t176, t555, t242_f)));
+    let t847 = t846 * fma(-t839 * t841, t842, fma(-t832 * t835, t836, t243_f));
+    let t244_f = fma(t175, t472, fma(t44, t471, fma(t40, t470, t36 * t469)));
+    let t245_f = fma(-t788 * t828, t830, fma(t177, t474, fma(t176, t473, t244_f)));
+    let t848 = t846 * fma(-t839 * t841, t843, fma(-t832 * t835, t837, t245_f));
+    let t246_f = fma(t175, t390, fma(t44, t389, fma(t40, t388, t36 * t387)));
+    let t247_f = fma(-t788 * t828, t831, fma(t177, t392, fma(t176, t391, t246_f)));
+    let t849 = t846 * fma(-t839 * t841, t844, fma(-t832 * t835, t838, t247_f));
+    let t248_f = fma(t225, t554, fma(t43, t553, fma(t39, t552, t35 * t551)));
+    let t249_f = fma(-t788 * t829, t829, fma(t227, t556, fma(t226, t555, t248_f)));
+    let t850 = fma(
+        -t845 * t847,
+        t847,
+        fma(-t839 * t842, t842, fma(-t832 * t836, t836, t249_f)),
+    );
     let t851 = 1.0 / t850;
+    let t250_f = fma(t225, t472, fma(t43, t471, fma(t39, t470, t35 * t469)));
+    let t251_f = fma(-t788 * t829, t830, fma(t227, t474, fma(t226, t473, t250_f)));
     let t852 = t851
-        * (t35 * t469 + t39 * t470 + t43 * t471 + t225 * t472 + t226 * t473 + t227 * t474
-            - t788 * t829 * t830 - t832 * t836 * t837 - t839 * t842 * t843
-            - t845 * t847 * t848);
+        * fma(
+            -t845 * t847,
+            t848,
+            fma(-t839 * t842, t843, fma(-t832 * t836, t837, t251_f)),
+        );
+    let t252_f = fma(t225, t390, fma(t43, t389, fma(t39, t388, t35 * t387)));
+    let t253_f = fma(-t788 * t829, t831, fma(t227, t392, fma(t226, t391, t252_f)));
     let t853 = t851
-        * (t35 * t387 + t39 * t388 + t43 * t389 + t225 * t390 + t226 * t391 + t227 * t392
-            - t788 * t829 * t831 - t832 * t836 * t838 - t839 * t842 * t844
-            - t845 * t847 * t849);
-    let t854 = t57 * t469 + t60 * t470 + t63 * t471 + t275 * t472 + t276 * t473
-        + t277 * t474 - t788 * t830 * t830 - t832 * t837 * t837 - t839 * t843 * t843
-        - t845 * t848 * t848 - t850 * t852 * t852;
+        * fma(
+            -t845 * t847,
+            t849,
+            fma(-t839 * t842, t844, fma(-t832 * t836, t838, t253_f)),
+        );
+    let t254_f = fma(t275, t472, fma(t63, t471, fma(t60, t470, t57 * t469)));
+    let t255_f = fma(-t788 * t830, t830, fma(t277, t474, fma(t276, t473, t254_f)));
+    let t256_f = fma(
+        -t845 * t848,
+        t848,
+        fma(-t839 * t843, t843, fma(-t832 * t837, t837, t255_f)),
+    );
+    let t854 = fma(-t850 * t852, t852, t256_f);
     let t855 = 1.0 / t854;
+    let t257_f = fma(
+        -t832 * t837,
+        t838,
+        fma(
+            -t788 * t830,
+            t831,
+            fma(
+                t12,
+                fma(-p.m7 * p.c7x, p.c7z, p.i7xz),
+                t11 * fma(-p.m7 * p.c7y, p.c7z, p.i7yz),
+            ),
+        ),
+    );
     let t856 = t855
-        * (t11 * (p.i7yz - p.m7 * p.c7y * p.c7z) + t12 * (p.i7xz - p.m7 * p.c7x * p.c7z)
-            - t788 * t830 * t831 - t832 * t837 * t838 - t839 * t843 * t844
-            - t845 * t848 * t849 - t850 * t852 * t853);
-    let t857 = 1.0
-        / (p.i7zz + p.m7 * (p.c7y * p.c7y + p.c7x * p.c7x) - t788 * t831 * t831
-            - t832 * t838 * t838 - t839 * t844 * t844 - t845 * t849 * t849
-            - t850 * t853 * t853 - t854 * t856 * t856);
+        * fma(
+            -t850 * t852,
+            t853,
+            fma(-t845 * t848, t849, fma(-t839 * t843, t844, t257_f)),
+        );
+    let t258_f = fma(
+        -t832 * t838,
+        t838,
+        fma(-t788 * t831, t831, fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz)),
+    );
+    let t259_f = fma(
+        -t850 * t853,
+        t853,
+        fma(-t845 * t849, t849, fma(-t839 * t844, t844, t258_f)),
+    );
+    let t857 = 1.0 / fma(-t854 * t856, t856, t259_f);
     let t858 = 1.0 / p.r_weight[0];
     let t859 = 1.0 / p.r_weight[1];
     let t860 = 1.0 / p.r_weight[2];
@@ -6999,664 +8669,1425 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t862 = 1.0 / p.r_weight[4];
     let t863 = 1.0 / p.r_weight[5];
     let t864 = 1.0 / p.r_weight[6];
-    let t865 = s1_9 - s1_8 * t826;
-    let t866 = s1_10 - s1_8 * t827 - t834 * t865;
-    let t867 = s1_11 - s1_8 * t828 - t835 * t865 - t841 * t866;
-    let t868 = s1_12 - s1_8 * t829 - t836 * t865 - t842 * t866 - t847 * t867;
-    let t869 = s1_13 - s1_8 * t830 - t837 * t865 - t843 * t866 - t848 * t867
-        - t852 * t868;
-    let t870 = t857
-        * (s1_14 - s1_8 * t831 - t838 * t865 - t844 * t866 - t849 * t867 - t853 * t868
-            - t856 * t869);
-    let t871 = t855 * t869 - t856 * t870;
-    let t872 = t851 * t868 - t852 * t871 - t853 * t870;
-    let t873 = t846 * t867 - t847 * t872 - t848 * t871 - t849 * t870;
-    let t874 = t840 * t866 - t841 * t873 - t842 * t872 - t843 * t871 - t844 * t870;
-    let t875 = t833 * t865 - t834 * t874 - t835 * t873 - t836 * t872 - t837 * t871
-        - t838 * t870;
-    let t876 = s1_8 * t825 - t826 * t875 - t827 * t874 - t828 * t873 - t829 * t872
-        - t830 * t871 - t831 * t870;
-    let t877 = s2_9 - s2_8 * t826;
-    let t878 = s2_10 - s2_8 * t827 - t834 * t877;
-    let t879 = s2_11 - s2_8 * t828 - t835 * t877 - t841 * t878;
-    let t880 = s2_12 - s2_8 * t829 - t836 * t877 - t842 * t878 - t847 * t879;
-    let t881 = s2_13 - s2_8 * t830 - t837 * t877 - t843 * t878 - t848 * t879
-        - t852 * t880;
-    let t882 = t857
-        * (s2_14 - s2_8 * t831 - t838 * t877 - t844 * t878 - t849 * t879 - t853 * t880
-            - t856 * t881);
-    let t883 = t855 * t881 - t856 * t882;
-    let t884 = t851 * t880 - t852 * t883 - t853 * t882;
-    let t885 = t846 * t879 - t847 * t884 - t848 * t883 - t849 * t882;
-    let t886 = t840 * t878 - t841 * t885 - t842 * t884 - t843 * t883 - t844 * t882;
-    let t887 = t833 * t877 - t834 * t886 - t835 * t885 - t836 * t884 - t837 * t883
-        - t838 * t882;
-    let t888 = s2_8 * t825 - t826 * t887 - t827 * t886 - t828 * t885 - t829 * t884
-        - t830 * t883 - t831 * t882;
-    let t889 = s3_9 - s3_8 * t826;
-    let t890 = s3_10 - s3_8 * t827 - t834 * t889;
-    let t891 = s3_11 - s3_8 * t828 - t835 * t889 - t841 * t890;
-    let t892 = s3_12 - s3_8 * t829 - t836 * t889 - t842 * t890 - t847 * t891;
-    let t893 = s3_13 - s3_8 * t830 - t837 * t889 - t843 * t890 - t848 * t891
-        - t852 * t892;
-    let t894 = t857
-        * (s3_14 - s3_8 * t831 - t838 * t889 - t844 * t890 - t849 * t891 - t853 * t892
-            - t856 * t893);
-    let t895 = t855 * t893 - t856 * t894;
-    let t896 = t851 * t892 - t852 * t895 - t853 * t894;
-    let t897 = t846 * t891 - t847 * t896 - t848 * t895 - t849 * t894;
-    let t898 = t840 * t890 - t841 * t897 - t842 * t896 - t843 * t895 - t844 * t894;
-    let t899 = t833 * t889 - t834 * t898 - t835 * t897 - t836 * t896 - t837 * t895
-        - t838 * t894;
-    let t900 = s3_8 * t825 - t826 * t899 - t827 * t898 - t828 * t897 - t829 * t896
-        - t830 * t895 - t831 * t894;
-    let t901 = s4_9 - s4_8 * t826;
-    let t902 = s4_10 - s4_8 * t827 - t834 * t901;
-    let t903 = s4_11 - s4_8 * t828 - t835 * t901 - t841 * t902;
-    let t904 = s4_12 - s4_8 * t829 - t836 * t901 - t842 * t902 - t847 * t903;
-    let t905 = s4_13 - s4_8 * t830 - t837 * t901 - t843 * t902 - t848 * t903
-        - t852 * t904;
-    let t906 = t857
-        * (s4_14 - s4_8 * t831 - t838 * t901 - t844 * t902 - t849 * t903 - t853 * t904
-            - t856 * t905);
-    let t907 = t855 * t905 - t856 * t906;
-    let t908 = t851 * t904 - t852 * t907 - t853 * t906;
-    let t909 = t846 * t903 - t847 * t908 - t848 * t907 - t849 * t906;
-    let t910 = t840 * t902 - t841 * t909 - t842 * t908 - t843 * t907 - t844 * t906;
-    let t911 = t833 * t901 - t834 * t910 - t835 * t909 - t836 * t908 - t837 * t907
-        - t838 * t906;
-    let t912 = s4_8 * t825 - t826 * t911 - t827 * t910 - t828 * t909 - t829 * t908
-        - t830 * t907 - t831 * t906;
-    let t913 = s5_9 - s5_8 * t826;
-    let t914 = s5_10 - s5_8 * t827 - t834 * t913;
-    let t915 = s5_11 - s5_8 * t828 - t835 * t913 - t841 * t914;
-    let t916 = s5_12 - s5_8 * t829 - t836 * t913 - t842 * t914 - t847 * t915;
-    let t917 = s5_13 - s5_8 * t830 - t837 * t913 - t843 * t914 - t848 * t915
-        - t852 * t916;
-    let t918 = t857
-        * (s5_14 - s5_8 * t831 - t838 * t913 - t844 * t914 - t849 * t915 - t853 * t916
-            - t856 * t917);
-    let t919 = t855 * t917 - t856 * t918;
-    let t920 = t851 * t916 - t852 * t919 - t853 * t918;
-    let t921 = t846 * t915 - t847 * t920 - t848 * t919 - t849 * t918;
-    let t922 = t840 * t914 - t841 * t921 - t842 * t920 - t843 * t919 - t844 * t918;
-    let t923 = t833 * t913 - t834 * t922 - t835 * t921 - t836 * t920 - t837 * t919
-        - t838 * t918;
-    let t924 = s5_8 * t825 - t826 * t923 - t827 * t922 - t828 * t921 - t829 * t920
-        - t830 * t919 - t831 * t918;
-    let t925 = s6_9 - s6_8 * t826;
-    let t926 = s6_10 - s6_8 * t827 - t834 * t925;
-    let t927 = s6_11 - s6_8 * t828 - t835 * t925 - t841 * t926;
-    let t928 = s6_12 - s6_8 * t829 - t836 * t925 - t842 * t926 - t847 * t927;
-    let t929 = s6_13 - s6_8 * t830 - t837 * t925 - t843 * t926 - t848 * t927
-        - t852 * t928;
-    let t930 = t857
-        * (s6_14 - s6_8 * t831 - t838 * t925 - t844 * t926 - t849 * t927 - t853 * t928
-            - t856 * t929);
-    let t931 = t855 * t929 - t856 * t930;
-    let t932 = t851 * t928 - t852 * t931 - t853 * t930;
-    let t933 = t846 * t927 - t847 * t932 - t848 * t931 - t849 * t930;
-    let t934 = t840 * t926 - t841 * t933 - t842 * t932 - t843 * t931 - t844 * t930;
-    let t935 = t833 * t925 - t834 * t934 - t835 * t933 - t836 * t932 - t837 * t931
-        - t838 * t930;
-    let t936 = s6_8 * t825 - t826 * t935 - t827 * t934 - t828 * t933 - t829 * t932
-        - t830 * t931 - t831 * t930;
-    let t937 = s7_9 - s7_8 * t826;
-    let t938 = s7_10 - s7_8 * t827 - t834 * t937;
-    let t939 = s7_11 - s7_8 * t828 - t835 * t937 - t841 * t938;
-    let t940 = s7_12 - s7_8 * t829 - t836 * t937 - t842 * t938 - t847 * t939;
-    let t941 = s7_13 - s7_8 * t830 - t837 * t937 - t843 * t938 - t848 * t939
-        - t852 * t940;
-    let t942 = t857
-        * (s7_14 - s7_8 * t831 - t838 * t937 - t844 * t938 - t849 * t939 - t853 * t940
-            - t856 * t941);
-    let t943 = t855 * t941 - t856 * t942;
-    let t944 = t851 * t940 - t852 * t943 - t853 * t942;
-    let t945 = t846 * t939 - t847 * t944 - t848 * t943 - t849 * t942;
-    let t946 = t840 * t938 - t841 * t945 - t842 * t944 - t843 * t943 - t844 * t942;
-    let t947 = t833 * t937 - t834 * t946 - t835 * t945 - t836 * t944 - t837 * t943
-        - t838 * t942;
-    let t948 = s7_8 * t825 - t826 * t947 - t827 * t946 - t828 * t945 - t829 * t944
-        - t830 * t943 - t831 * t942;
-    let t949 = s8_9 - s8_8 * t826;
-    let t950 = s8_10 - s8_8 * t827 - t834 * t949;
-    let t951 = s8_11 - s8_8 * t828 - t835 * t949 - t841 * t950;
-    let t952 = s8_12 - s8_8 * t829 - t836 * t949 - t842 * t950 - t847 * t951;
-    let t953 = s8_13 - s8_8 * t830 - t837 * t949 - t843 * t950 - t848 * t951
-        - t852 * t952;
-    let t954 = t857
-        * (s8_14 - s8_8 * t831 - t838 * t949 - t844 * t950 - t849 * t951 - t853 * t952
-            - t856 * t953);
-    let t955 = t855 * t953 - t856 * t954;
-    let t956 = t851 * t952 - t852 * t955 - t853 * t954;
-    let t957 = t846 * t951 - t847 * t956 - t848 * t955 - t849 * t954;
-    let t958 = t840 * t950 - t841 * t957 - t842 * t956 - t843 * t955 - t844 * t954;
-    let t959 = t833 * t949 - t834 * t958 - t835 * t957 - t836 * t956 - t837 * t955
-        - t838 * t954;
-    let t960 = s8_8 * t825 - t826 * t959 - t827 * t958 - t828 * t957 - t829 * t956
-        - t830 * t955 - t831 * t954;
-    let t961 = s9_9 - s8_9 * t826;
-    let t962 = s9_10 - s8_9 * t827 - t834 * t961;
-    let t963 = s9_11 - s8_9 * t828 - t835 * t961 - t841 * t962;
-    let t964 = s9_12 - s8_9 * t829 - t836 * t961 - t842 * t962 - t847 * t963;
-    let t965 = s9_13 - s8_9 * t830 - t837 * t961 - t843 * t962 - t848 * t963
-        - t852 * t964;
-    let t966 = t857
-        * (s9_14 - s8_9 * t831 - t838 * t961 - t844 * t962 - t849 * t963 - t853 * t964
-            - t856 * t965);
-    let t967 = t855 * t965 - t856 * t966;
-    let t968 = t851 * t964 - t852 * t967 - t853 * t966;
-    let t969 = t846 * t963 - t847 * t968 - t848 * t967 - t849 * t966;
-    let t970 = t840 * t962 - t841 * t969 - t842 * t968 - t843 * t967 - t844 * t966;
-    let t971 = t833 * t961 - t834 * t970 - t835 * t969 - t836 * t968 - t837 * t967
-        - t838 * t966;
-    let t972 = s8_9 * t825 - t826 * t971 - t827 * t970 - t828 * t969 - t829 * t968
-        - t830 * t967 - t831 * t966;
-    let t973 = s9_10 - s8_10 * t826;
-    let t974 = s10_10 - s8_10 * t827 - t834 * t973;
-    let t975 = s10_11 - s8_10 * t828 - t835 * t973 - t841 * t974;
-    let t976 = s10_12 - s8_10 * t829 - t836 * t973 - t842 * t974 - t847 * t975;
-    let t977 = s10_13 - s8_10 * t830 - t837 * t973 - t843 * t974 - t848 * t975
-        - t852 * t976;
-    let t978 = t857
-        * (s10_14 - s8_10 * t831 - t838 * t973 - t844 * t974 - t849 * t975 - t853 * t976
-            - t856 * t977);
-    let t979 = t855 * t977 - t856 * t978;
-    let t980 = t851 * t976 - t852 * t979 - t853 * t978;
-    let t981 = t846 * t975 - t847 * t980 - t848 * t979 - t849 * t978;
-    let t982 = t840 * t974 - t841 * t981 - t842 * t980 - t843 * t979 - t844 * t978;
-    let t983 = t833 * t973 - t834 * t982 - t835 * t981 - t836 * t980 - t837 * t979
-        - t838 * t978;
-    let t984 = s8_10 * t825 - t826 * t983 - t827 * t982 - t828 * t981 - t829 * t980
-        - t830 * t979 - t831 * t978;
-    let t985 = s9_11 - s8_11 * t826;
-    let t986 = s10_11 - s8_11 * t827 - t834 * t985;
-    let t987 = s11_11 - s8_11 * t828 - t835 * t985 - t841 * t986;
-    let t988 = s11_12 - s8_11 * t829 - t836 * t985 - t842 * t986 - t847 * t987;
-    let t989 = s11_13 - s8_11 * t830 - t837 * t985 - t843 * t986 - t848 * t987
-        - t852 * t988;
-    let t990 = t857
-        * (s11_14 - s8_11 * t831 - t838 * t985 - t844 * t986 - t849 * t987 - t853 * t988
-            - t856 * t989);
-    let t991 = t855 * t989 - t856 * t990;
-    let t992 = t851 * t988 - t852 * t991 - t853 * t990;
-    let t993 = t846 * t987 - t847 * t992 - t848 * t991 - t849 * t990;
-    let t994 = t840 * t986 - t841 * t993 - t842 * t992 - t843 * t991 - t844 * t990;
-    let t995 = t833 * t985 - t834 * t994 - t835 * t993 - t836 * t992 - t837 * t991
-        - t838 * t990;
-    let t996 = s8_11 * t825 - t826 * t995 - t827 * t994 - t828 * t993 - t829 * t992
-        - t830 * t991 - t831 * t990;
-    let t997 = s9_12 - s8_12 * t826;
-    let t998 = s10_12 - s8_12 * t827 - t834 * t997;
-    let t999 = s11_12 - s8_12 * t828 - t835 * t997 - t841 * t998;
-    let t1000 = s12_12 - s8_12 * t829 - t836 * t997 - t842 * t998 - t847 * t999;
-    let t1001 = s12_13 - s8_12 * t830 - t837 * t997 - t843 * t998 - t848 * t999
-        - t852 * t1000;
-    let t1002 = t857
-        * (s12_14 - s8_12 * t831 - t838 * t997 - t844 * t998 - t849 * t999 - t853 * t1000
-            - t856 * t1001);
-    let t1003 = t855 * t1001 - t856 * t1002;
-    let t1004 = t851 * t1000 - t852 * t1003 - t853 * t1002;
-    let t1005 = t846 * t999 - t847 * t1004 - t848 * t1003 - t849 * t1002;
-    let t1006 = t840 * t998 - t841 * t1005 - t842 * t1004 - t843 * t1003 - t844 * t1002;
-    let t1007 = t833 * t997 - t834 * t1006 - t835 * t1005 - t836 * t1004 - t837 * t1003
-        - t838 * t1002;
-    let t1008 = s8_12 * t825 - t826 * t1007 - t827 * t1006 - t828 * t1005 - t829 * t1004
-        - t830 * t1003 - t831 * t1002;
-    let t1009 = s9_13 - s8_13 * t826;
-    let t1010 = s10_13 - s8_13 * t827 - t834 * t1009;
-    let t1011 = s11_13 - s8_13 * t828 - t835 * t1009 - t841 * t1010;
-    let t1012 = s12_13 - s8_13 * t829 - t836 * t1009 - t842 * t1010 - t847 * t1011;
-    let t1013 = s13_13 - s8_13 * t830 - t837 * t1009 - t843 * t1010 - t848 * t1011
-        - t852 * t1012;
-    let t1014 = t857
-        * (s13_14 - s8_13 * t831 - t838 * t1009 - t844 * t1010 - t849 * t1011
-            - t853 * t1012 - t856 * t1013);
-    let t1015 = t855 * t1013 - t856 * t1014;
-    let t1016 = t851 * t1012 - t852 * t1015 - t853 * t1014;
-    let t1017 = t846 * t1011 - t847 * t1016 - t848 * t1015 - t849 * t1014;
-    let t1018 = t840 * t1010 - t841 * t1017 - t842 * t1016 - t843 * t1015 - t844 * t1014;
-    let t1019 = t833 * t1009 - t834 * t1018 - t835 * t1017 - t836 * t1016 - t837 * t1015
-        - t838 * t1014;
-    let t1020 = s8_13 * t825 - t826 * t1019 - t827 * t1018 - t828 * t1017 - t829 * t1016
-        - t830 * t1015 - t831 * t1014;
-    let t1021 = s9_14 - s8_14 * t826;
-    let t1022 = s10_14 - s8_14 * t827 - t834 * t1021;
-    let t1023 = s11_14 - s8_14 * t828 - t835 * t1021 - t841 * t1022;
-    let t1024 = s12_14 - s8_14 * t829 - t836 * t1021 - t842 * t1022 - t847 * t1023;
-    let t1025 = s13_14 - s8_14 * t830 - t837 * t1021 - t843 * t1022 - t848 * t1023
-        - t852 * t1024;
-    let t1026 = t857
-        * (s14_14 - s8_14 * t831 - t838 * t1021 - t844 * t1022 - t849 * t1023
-            - t853 * t1024 - t856 * t1025);
-    let t1027 = t855 * t1025 - t856 * t1026;
-    let t1028 = t851 * t1024 - t852 * t1027 - t853 * t1026;
-    let t1029 = t846 * t1023 - t847 * t1028 - t848 * t1027 - t849 * t1026;
-    let t1030 = t840 * t1022 - t841 * t1029 - t842 * t1028 - t843 * t1027 - t844 * t1026;
-    let t1031 = t833 * t1021 - t834 * t1030 - t835 * t1029 - t836 * t1028 - t837 * t1027
-        - t838 * t1026;
-    let t1032 = s8_14 * t825 - t826 * t1031 - t827 * t1030 - t828 * t1029 - t829 * t1028
-        - t830 * t1027 - t831 * t1026;
+    let t865 = fma(-s1_8, t826, s1_9);
+    let t866 = fma(-t834, t865, fma(-s1_8, t827, s1_10));
+    let t867 = fma(-t841, t866, fma(-t835, t865, fma(-s1_8, t828, s1_11)));
+    let t260_f = fma(-t842, t866, fma(-t836, t865, fma(-s1_8, t829, s1_12)));
+    let t868 = fma(-t847, t867, t260_f);
+    let t261_f = fma(-t843, t866, fma(-t837, t865, fma(-s1_8, t830, s1_13)));
+    let t869 = fma(-t852, t868, fma(-t848, t867, t261_f));
+    let t262_f = fma(-t844, t866, fma(-t838, t865, fma(-s1_8, t831, s1_14)));
+    let t870 = t857 * fma(-t856, t869, fma(-t853, t868, fma(-t849, t867, t262_f)));
+    let t871 = fma(-t856, t870, t855 * t869);
+    let t872 = fma(-t853, t870, fma(-t852, t871, t851 * t868));
+    let t873 = fma(-t849, t870, fma(-t848, t871, fma(-t847, t872, t846 * t867)));
+    let t263_f = fma(-t843, t871, fma(-t842, t872, fma(-t841, t873, t840 * t866)));
+    let t874 = fma(-t844, t870, t263_f);
+    let t264_f = fma(-t836, t872, fma(-t835, t873, fma(-t834, t874, t833 * t865)));
+    let t875 = fma(-t838, t870, fma(-t837, t871, t264_f));
+    let t265_f = fma(-t828, t873, fma(-t827, t874, fma(-t826, t875, s1_8 * t825)));
+    let t876 = fma(-t831, t870, fma(-t830, t871, fma(-t829, t872, t265_f)));
+    let t877 = fma(-s2_8, t826, s2_9);
+    let t878 = fma(-t834, t877, fma(-s2_8, t827, s2_10));
+    let t879 = fma(-t841, t878, fma(-t835, t877, fma(-s2_8, t828, s2_11)));
+    let t266_f = fma(-t842, t878, fma(-t836, t877, fma(-s2_8, t829, s2_12)));
+    let t880 = fma(-t847, t879, t266_f);
+    let t267_f = fma(-t843, t878, fma(-t837, t877, fma(-s2_8, t830, s2_13)));
+    let t881 = fma(-t852, t880, fma(-t848, t879, t267_f));
+    let t268_f = fma(-t844, t878, fma(-t838, t877, fma(-s2_8, t831, s2_14)));
+    let t882 = t857 * fma(-t856, t881, fma(-t853, t880, fma(-t849, t879, t268_f)));
+    let t883 = fma(-t856, t882, t855 * t881);
+    let t884 = fma(-t853, t882, fma(-t852, t883, t851 * t880));
+    let t885 = fma(-t849, t882, fma(-t848, t883, fma(-t847, t884, t846 * t879)));
+    let t269_f = fma(-t843, t883, fma(-t842, t884, fma(-t841, t885, t840 * t878)));
+    let t886 = fma(-t844, t882, t269_f);
+    let t270_f = fma(-t836, t884, fma(-t835, t885, fma(-t834, t886, t833 * t877)));
+    let t887 = fma(-t838, t882, fma(-t837, t883, t270_f));
+    let t271_f = fma(-t828, t885, fma(-t827, t886, fma(-t826, t887, s2_8 * t825)));
+    let t888 = fma(-t831, t882, fma(-t830, t883, fma(-t829, t884, t271_f)));
+    let t889 = fma(-s3_8, t826, s3_9);
+    let t890 = fma(-t834, t889, fma(-s3_8, t827, s3_10));
+    let t891 = fma(-t841, t890, fma(-t835, t889, fma(-s3_8, t828, s3_11)));
+    let t272_f = fma(-t842, t890, fma(-t836, t889, fma(-s3_8, t829, s3_12)));
+    let t892 = fma(-t847, t891, t272_f);
+    let t273_f = fma(-t843, t890, fma(-t837, t889, fma(-s3_8, t830, s3_13)));
+    let t893 = fma(-t852, t892, fma(-t848, t891, t273_f));
+    let t274_f = fma(-t844, t890, fma(-t838, t889, fma(-s3_8, t831, s3_14)));
+    let t894 = t857 * fma(-t856, t893, fma(-t853, t892, fma(-t849, t891, t274_f)));
+    let t895 = fma(-t856, t894, t855 * t893);
+    let t896 = fma(-t853, t894, fma(-t852, t895, t851 * t892));
+    let t897 = fma(-t849, t894, fma(-t848, t895, fma(-t847, t896, t846 * t891)));
+    let t275_f = fma(-t843, t895, fma(-t842, t896, fma(-t841, t897, t840 * t890)));
+    let t898 = fma(-t844, t894, t275_f);
+    let t276_f = fma(-t836, t896, fma(-t835, t897, fma(-t834, t898, t833 * t889)));
+    let t899 = fma(-t838, t894, fma(-t837, t895, t276_f));
+    let t277_f = fma(-t828, t897, fma(-t827, t898, fma(-t826, t899, s3_8 * t825)));
+    let t900 = fma(-t831, t894, fma(-t830, t895, fma(-t829, t896, t277_f)));
+    let t901 = fma(-s4_8, t826, s4_9);
+    let t902 = fma(-t834, t901, fma(-s4_8, t827, s4_10));
+    let t903 = fma(-t841, t902, fma(-t835, t901, fma(-s4_8, t828, s4_11)));
+    let t278_f = fma(-t842, t902, fma(-t836, t901, fma(-s4_8, t829, s4_12)));
+    let t904 = fma(-t847, t903, t278_f);
+    let t279_f = fma(-t843, t902, fma(-t837, t901, fma(-s4_8, t830, s4_13)));
+    let t905 = fma(-t852, t904, fma(-t848, t903, t279_f));
+    let t280_f = fma(-t844, t902, fma(-t838, t901, fma(-s4_8, t831, s4_14)));
+    let t906 = t857 * fma(-t856, t905, fma(-t853, t904, fma(-t849, t903, t280_f)));
+    let t907 = fma(-t856, t906, t855 * t905);
+    let t908 = fma(-t853, t906, fma(-t852, t907, t851 * t904));
+    let t909 = fma(-t849, t906, fma(-t848, t907, fma(-t847, t908, t846 * t903)));
+    let t281_f = fma(-t843, t907, fma(-t842, t908, fma(-t841, t909, t840 * t902)));
+    let t910 = fma(-t844, t906, t281_f);
+    let t282_f = fma(-t836, t908, fma(-t835, t909, fma(-t834, t910, t833 * t901)));
+    let t911 = fma(-t838, t906, fma(-t837, t907, t282_f));
+    let t283_f = fma(-t828, t909, fma(-t827, t910, fma(-t826, t911, s4_8 * t825)));
+    let t912 = fma(-t831, t906, fma(-t830, t907, fma(-t829, t908, t283_f)));
+    let t913 = fma(-s5_8, t826, s5_9);
+    let t914 = fma(-t834, t913, fma(-s5_8, t827, s5_10));
+    let t915 = fma(-t841, t914, fma(-t835, t913, fma(-s5_8, t828, s5_11)));
+    let t284_f = fma(-t842, t914, fma(-t836, t913, fma(-s5_8, t829, s5_12)));
+    let t916 = fma(-t847, t915, t284_f);
+    let t285_f = fma(-t843, t914, fma(-t837, t913, fma(-s5_8, t830, s5_13)));
+    let t917 = fma(-t852, t916, fma(-t848, t915, t285_f));
+    let t286_f = fma(-t844, t914, fma(-t838, t913, fma(-s5_8, t831, s5_14)));
+    let t918 = t857 * fma(-t856, t917, fma(-t853, t916, fma(-t849, t915, t286_f)));
+    let t919 = fma(-t856, t918, t855 * t917);
+    let t920 = fma(-t853, t918, fma(-t852, t919, t851 * t916));
+    let t921 = fma(-t849, t918, fma(-t848, t919, fma(-t847, t920, t846 * t915)));
+    let t287_f = fma(-t843, t919, fma(-t842, t920, fma(-t841, t921, t840 * t914)));
+    let t922 = fma(-t844, t918, t287_f);
+    let t288_f = fma(-t836, t920, fma(-t835, t921, fma(-t834, t922, t833 * t913)));
+    let t923 = fma(-t838, t918, fma(-t837, t919, t288_f));
+    let t289_f = fma(-t828, t921, fma(-t827, t922, fma(-t826, t923, s5_8 * t825)));
+    let t924 = fma(-t831, t918, fma(-t830, t919, fma(-t829, t920, t289_f)));
+    let t925 = fma(-s6_8, t826, s6_9);
+    let t926 = fma(-t834, t925, fma(-s6_8, t827, s6_10));
+    let t927 = fma(-t841, t926, fma(-t835, t925, fma(-s6_8, t828, s6_11)));
+    let t290_f = fma(-t842, t926, fma(-t836, t925, fma(-s6_8, t829, s6_12)));
+    let t928 = fma(-t847, t927, t290_f);
+    let t291_f = fma(-t843, t926, fma(-t837, t925, fma(-s6_8, t830, s6_13)));
+    let t929 = fma(-t852, t928, fma(-t848, t927, t291_f));
+    let t292_f = fma(-t844, t926, fma(-t838, t925, fma(-s6_8, t831, s6_14)));
+    let t930 = t857 * fma(-t856, t929, fma(-t853, t928, fma(-t849, t927, t292_f)));
+    let t931 = fma(-t856, t930, t855 * t929);
+    let t932 = fma(-t853, t930, fma(-t852, t931, t851 * t928));
+    let t933 = fma(-t849, t930, fma(-t848, t931, fma(-t847, t932, t846 * t927)));
+    let t293_f = fma(-t843, t931, fma(-t842, t932, fma(-t841, t933, t840 * t926)));
+    let t934 = fma(-t844, t930, t293_f);
+    let t294_f = fma(-t836, t932, fma(-t835, t933, fma(-t834, t934, t833 * t925)));
+    let t935 = fma(-t838, t930, fma(-t837, t931, t294_f));
+    let t295_f = fma(-t828, t933, fma(-t827, t934, fma(-t826, t935, s6_8 * t825)));
+    let t936 = fma(-t831, t930, fma(-t830, t931, fma(-t829, t932, t295_f)));
+    let t937 = fma(-s7_8, t826, s7_9);
+    let t938 = fma(-t834, t937, fma(-s7_8, t827, s7_10));
+    let t939 = fma(-t841, t938, fma(-t835, t937, fma(-s7_8, t828, s7_11)));
+    let t296_f = fma(-t842, t938, fma(-t836, t937, fma(-s7_8, t829, s7_12)));
+    let t940 = fma(-t847, t939, t296_f);
+    let t297_f = fma(-t843, t938, fma(-t837, t937, fma(-s7_8, t830, s7_13)));
+    let t941 = fma(-t852, t940, fma(-t848, t939, t297_f));
+    let t298_f = fma(-t844, t938, fma(-t838, t937, fma(-s7_8, t831, s7_14)));
+    let t942 = t857 * fma(-t856, t941, fma(-t853, t940, fma(-t849, t939, t298_f)));
+    let t943 = fma(-t856, t942, t855 * t941);
+    let t944 = fma(-t853, t942, fma(-t852, t943, t851 * t940));
+    let t945 = fma(-t849, t942, fma(-t848, t943, fma(-t847, t944, t846 * t939)));
+    let t299_f = fma(-t843, t943, fma(-t842, t944, fma(-t841, t945, t840 * t938)));
+    let t946 = fma(-t844, t942, t299_f);
+    let t300_f = fma(-t836, t944, fma(-t835, t945, fma(-t834, t946, t833 * t937)));
+    let t947 = fma(-t838, t942, fma(-t837, t943, t300_f));
+    let t301_f = fma(-t828, t945, fma(-t827, t946, fma(-t826, t947, s7_8 * t825)));
+    let t948 = fma(-t831, t942, fma(-t830, t943, fma(-t829, t944, t301_f)));
+    let t949 = fma(-s8_8, t826, s8_9);
+    let t950 = fma(-t834, t949, fma(-s8_8, t827, s8_10));
+    let t951 = fma(-t841, t950, fma(-t835, t949, fma(-s8_8, t828, s8_11)));
+    let t302_f = fma(-t842, t950, fma(-t836, t949, fma(-s8_8, t829, s8_12)));
+    let t952 = fma(-t847, t951, t302_f);
+    let t303_f = fma(-t843, t950, fma(-t837, t949, fma(-s8_8, t830, s8_13)));
+    let t953 = fma(-t852, t952, fma(-t848, t951, t303_f));
+    let t304_f = fma(-t844, t950, fma(-t838, t949, fma(-s8_8, t831, s8_14)));
+    let t954 = t857 * fma(-t856, t953, fma(-t853, t952, fma(-t849, t951, t304_f)));
+    let t955 = fma(-t856, t954, t855 * t953);
+    let t956 = fma(-t853, t954, fma(-t852, t955, t851 * t952));
+    let t957 = fma(-t849, t954, fma(-t848, t955, fma(-t847, t956, t846 * t951)));
+    let t305_f = fma(-t843, t955, fma(-t842, t956, fma(-t841, t957, t840 * t950)));
+    let t958 = fma(-t844, t954, t305_f);
+    let t306_f = fma(-t836, t956, fma(-t835, t957, fma(-t834, t958, t833 * t949)));
+    let t959 = fma(-t838, t954, fma(-t837, t955, t306_f));
+    let t307_f = fma(-t828, t957, fma(-t827, t958, fma(-t826, t959, s8_8 * t825)));
+    let t960 = fma(-t831, t954, fma(-t830, t955, fma(-t829, t956, t307_f)));
+    let t961 = fma(-s8_9, t826, s9_9);
+    let t962 = fma(-t834, t961, fma(-s8_9, t827, s9_10));
+    let t963 = fma(-t841, t962, fma(-t835, t961, fma(-s8_9, t828, s9_11)));
+    let t308_f = fma(-t842, t962, fma(-t836, t961, fma(-s8_9, t829, s9_12)));
+    let t964 = fma(-t847, t963, t308_f);
+    let t309_f = fma(-t843, t962, fma(-t837, t961, fma(-s8_9, t830, s9_13)));
+    let t965 = fma(-t852, t964, fma(-t848, t963, t309_f));
+    let t310_f = fma(-t844, t962, fma(-t838, t961, fma(-s8_9, t831, s9_14)));
+    let t966 = t857 * fma(-t856, t965, fma(-t853, t964, fma(-t849, t963, t310_f)));
+    let t967 = fma(-t856, t966, t855 * t965);
+    let t968 = fma(-t853, t966, fma(-t852, t967, t851 * t964));
+    let t969 = fma(-t849, t966, fma(-t848, t967, fma(-t847, t968, t846 * t963)));
+    let t311_f = fma(-t843, t967, fma(-t842, t968, fma(-t841, t969, t840 * t962)));
+    let t970 = fma(-t844, t966, t311_f);
+    let t312_f = fma(-t836, t968, fma(-t835, t969, fma(-t834, t970, t833 * t961)));
+    let t971 = fma(-t838, t966, fma(-t837, t967, t312_f));
+    let t313_f = fma(-t828, t969, fma(-t827, t970, fma(-t826, t971, s8_9 * t825)));
+    let t972 = fma(-t831, t966, fma(-t830, t967, fma(-t829, t968, t313_f)));
+    let t973 = fma(-s8_10, t826, s9_10);
+    let t974 = fma(-t834, t973, fma(-s8_10, t827, s10_10));
+    let t975 = fma(-t841, t974, fma(-t835, t973, fma(-s8_10, t828, s10_11)));
+    let t314_f = fma(-t842, t974, fma(-t836, t973, fma(-s8_10, t829, s10_12)));
+    let t976 = fma(-t847, t975, t314_f);
+    let t315_f = fma(-t843, t974, fma(-t837, t973, fma(-s8_10, t830, s10_13)));
+    let t977 = fma(-t852, t976, fma(-t848, t975, t315_f));
+    let t316_f = fma(-t844, t974, fma(-t838, t973, fma(-s8_10, t831, s10_14)));
+    let t978 = t857 * fma(-t856, t977, fma(-t853, t976, fma(-t849, t975, t316_f)));
+    let t979 = fma(-t856, t978, t855 * t977);
+    let t980 = fma(-t853, t978, fma(-t852, t979, t851 * t976));
+    let t981 = fma(-t849, t978, fma(-t848, t979, fma(-t847, t980, t846 * t975)));
+    let t317_f = fma(-t843, t979, fma(-t842, t980, fma(-t841, t981, t840 * t974)));
+    let t982 = fma(-t844, t978, t317_f);
+    let t318_f = fma(-t836, t980, fma(-t835, t981, fma(-t834, t982, t833 * t973)));
+    let t983 = fma(-t838, t978, fma(-t837, t979, t318_f));
+    let t319_f = fma(-t828, t981, fma(-t827, t982, fma(-t826, t983, s8_10 * t825)));
+    let t984 = fma(-t831, t978, fma(-t830, t979, fma(-t829, t980, t319_f)));
+    let t985 = fma(-s8_11, t826, s9_11);
+    let t986 = fma(-t834, t985, fma(-s8_11, t827, s10_11));
+    let t987 = fma(-t841, t986, fma(-t835, t985, fma(-s8_11, t828, s11_11)));
+    let t320_f = fma(-t842, t986, fma(-t836, t985, fma(-s8_11, t829, s11_12)));
+    let t988 = fma(-t847, t987, t320_f);
+    let t321_f = fma(-t843, t986, fma(-t837, t985, fma(-s8_11, t830, s11_13)));
+    let t989 = fma(-t852, t988, fma(-t848, t987, t321_f));
+    let t322_f = fma(-t844, t986, fma(-t838, t985, fma(-s8_11, t831, s11_14)));
+    let t990 = t857 * fma(-t856, t989, fma(-t853, t988, fma(-t849, t987, t322_f)));
+    let t991 = fma(-t856, t990, t855 * t989);
+    let t992 = fma(-t853, t990, fma(-t852, t991, t851 * t988));
+    let t993 = fma(-t849, t990, fma(-t848, t991, fma(-t847, t992, t846 * t987)));
+    let t323_f = fma(-t843, t991, fma(-t842, t992, fma(-t841, t993, t840 * t986)));
+    let t994 = fma(-t844, t990, t323_f);
+    let t324_f = fma(-t836, t992, fma(-t835, t993, fma(-t834, t994, t833 * t985)));
+    let t995 = fma(-t838, t990, fma(-t837, t991, t324_f));
+    let t325_f = fma(-t828, t993, fma(-t827, t994, fma(-t826, t995, s8_11 * t825)));
+    let t996 = fma(-t831, t990, fma(-t830, t991, fma(-t829, t992, t325_f)));
+    let t997 = fma(-s8_12, t826, s9_12);
+    let t998 = fma(-t834, t997, fma(-s8_12, t827, s10_12));
+    let t999 = fma(-t841, t998, fma(-t835, t997, fma(-s8_12, t828, s11_12)));
+    let t326_f = fma(-t842, t998, fma(-t836, t997, fma(-s8_12, t829, s12_12)));
+    let t1000 = fma(-t847, t999, t326_f);
+    let t327_f = fma(-t843, t998, fma(-t837, t997, fma(-s8_12, t830, s12_13)));
+    let t1001 = fma(-t852, t1000, fma(-t848, t999, t327_f));
+    let t328_f = fma(-t844, t998, fma(-t838, t997, fma(-s8_12, t831, s12_14)));
+    let t1002 = t857 * fma(-t856, t1001, fma(-t853, t1000, fma(-t849, t999, t328_f)));
+    let t1003 = fma(-t856, t1002, t855 * t1001);
+    let t1004 = fma(-t853, t1002, fma(-t852, t1003, t851 * t1000));
+    let t1005 = fma(-t849, t1002, fma(-t848, t1003, fma(-t847, t1004, t846 * t999)));
+    let t329_f = fma(-t843, t1003, fma(-t842, t1004, fma(-t841, t1005, t840 * t998)));
+    let t1006 = fma(-t844, t1002, t329_f);
+    let t330_f = fma(-t836, t1004, fma(-t835, t1005, fma(-t834, t1006, t833 * t997)));
+    let t1007 = fma(-t838, t1002, fma(-t837, t1003, t330_f));
+    let t331_f = fma(-t828, t1005, fma(-t827, t1006, fma(-t826, t1007, s8_12 * t825)));
+    let t1008 = fma(-t831, t1002, fma(-t830, t1003, fma(-t829, t1004, t331_f)));
+    let t1009 = fma(-s8_13, t826, s9_13);
+    let t1010 = fma(-t834, t1009, fma(-s8_13, t827, s10_13));
+    let t1011 = fma(-t841, t1010, fma(-t835, t1009, fma(-s8_13, t828, s11_13)));
+    let t332_f = fma(-t842, t1010, fma(-t836, t1009, fma(-s8_13, t829, s12_13)));
+    let t1012 = fma(-t847, t1011, t332_f);
+    let t333_f = fma(-t843, t1010, fma(-t837, t1009, fma(-s8_13, t830, s13_13)));
+    let t1013 = fma(-t852, t1012, fma(-t848, t1011, t333_f));
+    let t334_f = fma(-t844, t1010, fma(-t838, t1009, fma(-s8_13, t831, s13_14)));
+    let t1014 = t857 * fma(-t856, t1013, fma(-t853, t1012, fma(-t849, t1011, t334_f)));
+    let t1015 = fma(-t856, t1014, t855 * t1013);
+    let t1016 = fma(-t853, t1014, fma(-t852, t1015, t851 * t1012));
+    let t1017 = fma(-t849, t1014, fma(-t848, t1015, fma(-t847, t1016, t846 * t1011)));
+    let t335_f = fma(-t843, t1015, fma(-t842, t1016, fma(-t841, t1017, t840 * t1010)));
+    let t1018 = fma(-t844, t1014, t335_f);
+    let t336_f = fma(-t836, t1016, fma(-t835, t1017, fma(-t834, t1018, t833 * t1009)));
+    let t1019 = fma(-t838, t1014, fma(-t837, t1015, t336_f));
+    let t337_f = fma(-t828, t1017, fma(-t827, t1018, fma(-t826, t1019, s8_13 * t825)));
+    let t1020 = fma(-t831, t1014, fma(-t830, t1015, fma(-t829, t1016, t337_f)));
+    let t1021 = fma(-s8_14, t826, s9_14);
+    let t1022 = fma(-t834, t1021, fma(-s8_14, t827, s10_14));
+    let t1023 = fma(-t841, t1022, fma(-t835, t1021, fma(-s8_14, t828, s11_14)));
+    let t338_f = fma(-t842, t1022, fma(-t836, t1021, fma(-s8_14, t829, s12_14)));
+    let t1024 = fma(-t847, t1023, t338_f);
+    let t339_f = fma(-t843, t1022, fma(-t837, t1021, fma(-s8_14, t830, s13_14)));
+    let t1025 = fma(-t852, t1024, fma(-t848, t1023, t339_f));
+    let t340_f = fma(-t844, t1022, fma(-t838, t1021, fma(-s8_14, t831, s14_14)));
+    let t1026 = t857 * fma(-t856, t1025, fma(-t853, t1024, fma(-t849, t1023, t340_f)));
+    let t1027 = fma(-t856, t1026, t855 * t1025);
+    let t1028 = fma(-t853, t1026, fma(-t852, t1027, t851 * t1024));
+    let t1029 = fma(-t849, t1026, fma(-t848, t1027, fma(-t847, t1028, t846 * t1023)));
+    let t341_f = fma(-t843, t1027, fma(-t842, t1028, fma(-t841, t1029, t840 * t1022)));
+    let t1030 = fma(-t844, t1026, t341_f);
+    let t342_f = fma(-t836, t1028, fma(-t835, t1029, fma(-t834, t1030, t833 * t1021)));
+    let t1031 = fma(-t838, t1026, fma(-t837, t1027, t342_f));
+    let t343_f = fma(-t828, t1029, fma(-t827, t1030, fma(-t826, t1031, s8_14 * t825)));
+    let t1032 = fma(-t831, t1026, fma(-t830, t1027, fma(-t829, t1028, t343_f)));
+    let t344_f = fma(
+        t860 * t874,
+        t874,
+        fma(t859 * t875, t875, fma(t858 * t876, t876, -p.q_weight[0])),
+    );
+    let t345_f = fma(
+        t863 * t871,
+        t871,
+        fma(t862 * t872, t872, fma(t861 * t873, t873, t344_f)),
+    );
+    let t346_f = fma(
+        t861 * t873,
+        t885,
+        fma(t860 * t874, t886, fma(t859 * t875, t887, t858 * t876 * t888)),
+    );
+    let t347_f = fma(
+        t861 * t873,
+        t897,
+        fma(t860 * t874, t898, fma(t859 * t875, t899, t858 * t876 * t900)),
+    );
+    let t348_f = fma(
+        t861 * t873,
+        t909,
+        fma(t860 * t874, t910, fma(t859 * t875, t911, t858 * t876 * t912)),
+    );
+    let t349_f = fma(
+        t861 * t873,
+        t921,
+        fma(t860 * t874, t922, fma(t859 * t875, t923, t858 * t876 * t924)),
+    );
+    let t350_f = fma(
+        t861 * t873,
+        t933,
+        fma(t860 * t874, t934, fma(t859 * t875, t935, t858 * t876 * t936)),
+    );
+    let t351_f = fma(
+        t861 * t873,
+        t945,
+        fma(t860 * t874, t946, fma(t859 * t875, t947, t858 * t876 * t948)),
+    );
+    let t352_f = fma(t758, t874, fma(t787, t875, fma(t789, t876, -s1_1)));
+    let t353_f = fma(t522, t871, fma(t604, t872, fma(t685, t873, t352_f)));
+    let t354_f = fma(t859 * t875, t959, fma(t858 * t876, t960, fma(t440, t870, t353_f)));
+    let t355_f = fma(
+        t862 * t872,
+        t956,
+        fma(t861 * t873, t957, fma(t860 * t874, t958, t354_f)),
+    );
+    let t356_f = fma(t796, t874, fma(t790, t875, fma(t786, t876, -s1_2)));
+    let t357_f = fma(t814, t871, fma(t808, t872, fma(t802, t873, t356_f)));
+    let t358_f = fma(t859 * t875, t971, fma(t858 * t876, t972, fma(t820, t870, t357_f)));
+    let t359_f = fma(
+        t862 * t872,
+        t968,
+        fma(t861 * t873, t969, fma(t860 * t874, t970, t358_f)),
+    );
+    let t360_f = fma(t797, t874, fma(t791, t875, fma(t755, t876, -s1_3)));
+    let t361_f = fma(t815, t871, fma(t809, t872, fma(t803, t873, t360_f)));
+    let t362_f = fma(t859 * t875, t983, fma(t858 * t876, t984, fma(t821, t870, t361_f)));
+    let t363_f = fma(
+        t862 * t872,
+        t980,
+        fma(t861 * t873, t981, fma(t860 * t874, t982, t362_f)),
+    );
+    let t364_f = fma(t798, t874, fma(t792, t875, fma(t680, t876, -s1_4)));
+    let t365_f = fma(t816, t871, fma(t810, t872, fma(t804, t873, t364_f)));
+    let t366_f = fma(t859 * t875, t995, fma(t858 * t876, t996, fma(t822, t870, t365_f)));
+    let t367_f = fma(
+        t862 * t872,
+        t992,
+        fma(t861 * t873, t993, fma(t860 * t874, t994, t366_f)),
+    );
+    let t368_f = fma(t799, t874, fma(t793, t875, fma(t598, t876, -s1_5)));
+    let t369_f = fma(t817, t871, fma(t811, t872, fma(t805, t873, t368_f)));
+    let t370_f = fma(
+        t859 * t875,
+        t1007,
+        fma(t858 * t876, t1008, fma(t823, t870, t369_f)),
+    );
+    let t371_f = fma(
+        t862 * t872,
+        t1004,
+        fma(t861 * t873, t1005, fma(t860 * t874, t1006, t370_f)),
+    );
+    let t372_f = fma(t800, t874, fma(t794, t875, fma(t516, t876, -s1_6)));
+    let t373_f = fma(t818, t871, fma(t812, t872, fma(t806, t873, t372_f)));
+    let t374_f = fma(
+        t859 * t875,
+        t1019,
+        fma(t858 * t876, t1020, fma(t824, t870, t373_f)),
+    );
+    let t375_f = fma(
+        t862 * t872,
+        t1016,
+        fma(t861 * t873, t1017, fma(t860 * t874, t1018, t374_f)),
+    );
+    let t376_f = fma(t801, t874, fma(t795, t875, fma(t434, t876, -s1_7)));
+    let t377_f = fma(t819, t871, fma(t813, t872, fma(t807, t873, t376_f)));
+    let t378_f = fma(
+        t860 * t874,
+        t1030,
+        fma(t859 * t875, t1031, fma(t858 * t876, t1032, t377_f)),
+    );
+    let t379_f = fma(
+        t863 * t871,
+        t1027,
+        fma(t862 * t872, t1028, fma(t861 * t873, t1029, t378_f)),
+    );
+    let t380_f = fma(
+        t860 * t886,
+        t886,
+        fma(t859 * t887, t887, fma(t858 * t888, t888, -p.q_weight[1])),
+    );
+    let t381_f = fma(
+        t863 * t883,
+        t883,
+        fma(t862 * t884, t884, fma(t861 * t885, t885, t380_f)),
+    );
+    let t382_f = fma(
+        t861 * t885,
+        t897,
+        fma(t860 * t886, t898, fma(t859 * t887, t899, t858 * t888 * t900)),
+    );
+    let t383_f = fma(
+        t861 * t885,
+        t909,
+        fma(t860 * t886, t910, fma(t859 * t887, t911, t858 * t888 * t912)),
+    );
+    let t384_f = fma(
+        t861 * t885,
+        t921,
+        fma(t860 * t886, t922, fma(t859 * t887, t923, t858 * t888 * t924)),
+    );
+    let t385_f = fma(
+        t861 * t885,
+        t933,
+        fma(t860 * t886, t934, fma(t859 * t887, t935, t858 * t888 * t936)),
+    );
+    let t386_f = fma(
+        t861 * t885,
+        t945,
+        fma(t860 * t886, t946, fma(t859 * t887, t947, t858 * t888 * t948)),
+    );
+    let t387_f = fma(t758, t886, fma(t787, t887, fma(t789, t888, -s1_2)));
+    let t388_f = fma(t522, t883, fma(t604, t884, fma(t685, t885, t387_f)));
+    let t389_f = fma(t859 * t887, t959, fma(t858 * t888, t960, fma(t440, t882, t388_f)));
+    let t390_f = fma(
+        t862 * t884,
+        t956,
+        fma(t861 * t885, t957, fma(t860 * t886, t958, t389_f)),
+    );
+    let t391_f = fma(t796, t886, fma(t790, t887, fma(t786, t888, -s2_2)));
+    let t392_f = fma(t814, t883, fma(t808, t884, fma(t802, t885, t391_f)));
+    let t393_f = fma(t859 * t887, t971, fma(t858 * t888, t972, fma(t820, t882, t392_f)));
+    let t394_f = fma(
+        t862 * t884,
+        t968,
+        fma(t861 * t885, t969, fma(t860 * t886, t970, t393_f)),
+    );
+    let t395_f = fma(t797, t886, fma(t791, t887, fma(t755, t888, -s2_3)));
+    let t396_f = fma(t815, t883, fma(t809, t884, fma(t803, t885, t395_f)));
+    let t397_f = fma(t859 * t887, t983, fma(t858 * t888, t984, fma(t821, t882, t396_f)));
+    let t398_f = fma(
+        t862 * t884,
+        t980,
+        fma(t861 * t885, t981, fma(t860 * t886, t982, t397_f)),
+    );
+    let t399_f = fma(t798, t886, fma(t792, t887, fma(t680, t888, -s2_4)));
+    let t400_f = fma(t816, t883, fma(t810, t884, fma(t804, t885, t399_f)));
+    let t401_f = fma(t859 * t887, t995, fma(t858 * t888, t996, fma(t822, t882, t400_f)));
+    let t402_f = fma(
+        t862 * t884,
+        t992,
+        fma(t861 * t885, t993, fma(t860 * t886, t994, t401_f)),
+    );
+    let t403_f = fma(t799, t886, fma(t793, t887, fma(t598, t888, -s2_5)));
+    let t404_f = fma(t817, t883, fma(t811, t884, fma(t805, t885, t403_f)));
+    let t405_f = fma(
+        t859 * t887,
+        t1007,
+        fma(t858 * t888, t1008, fma(t823, t882, t404_f)),
+    );
+    let t406_f = fma(
+        t862 * t884,
+        t1004,
+        fma(t861 * t885, t1005, fma(t860 * t886, t1006, t405_f)),
+    );
+    let t407_f = fma(t800, t886, fma(t794, t887, fma(t516, t888, -s2_6)));
+    let t408_f = fma(t818, t883, fma(t812, t884, fma(t806, t885, t407_f)));
+    let t409_f = fma(
+        t859 * t887,
+        t1019,
+        fma(t858 * t888, t1020, fma(t824, t882, t408_f)),
+    );
+    let t410_f = fma(
+        t862 * t884,
+        t1016,
+        fma(t861 * t885, t1017, fma(t860 * t886, t1018, t409_f)),
+    );
+    let t411_f = fma(t801, t886, fma(t795, t887, fma(t434, t888, -s2_7)));
+    let t412_f = fma(t819, t883, fma(t813, t884, fma(t807, t885, t411_f)));
+    let t413_f = fma(
+        t860 * t886,
+        t1030,
+        fma(t859 * t887, t1031, fma(t858 * t888, t1032, t412_f)),
+    );
+    let t414_f = fma(
+        t863 * t883,
+        t1027,
+        fma(t862 * t884, t1028, fma(t861 * t885, t1029, t413_f)),
+    );
+    let t415_f = fma(
+        t860 * t898,
+        t898,
+        fma(t859 * t899, t899, fma(t858 * t900, t900, -p.q_weight[2])),
+    );
+    let t416_f = fma(
+        t863 * t895,
+        t895,
+        fma(t862 * t896, t896, fma(t861 * t897, t897, t415_f)),
+    );
+    let t417_f = fma(
+        t861 * t897,
+        t909,
+        fma(t860 * t898, t910, fma(t859 * t899, t911, t858 * t900 * t912)),
+    );
+    let t418_f = fma(
+        t861 * t897,
+        t921,
+        fma(t860 * t898, t922, fma(t859 * t899, t923, t858 * t900 * t924)),
+    );
+    let t419_f = fma(
+        t861 * t897,
+        t933,
+        fma(t860 * t898, t934, fma(t859 * t899, t935, t858 * t900 * t936)),
+    );
+    let t420_f = fma(
+        t861 * t897,
+        t945,
+        fma(t860 * t898, t946, fma(t859 * t899, t947, t858 * t900 * t948)),
+    );
+    let t421_f = fma(t758, t898, fma(t787, t899, fma(t789, t900, -s1_3)));
+    let t422_f = fma(t522, t895, fma(t604, t896, fma(t685, t897, t421_f)));
+    let t423_f = fma(t859 * t899, t959, fma(t858 * t900, t960, fma(t440, t894, t422_f)));
+    let t424_f = fma(
+        t862 * t896,
+        t956,
+        fma(t861 * t897, t957, fma(t860 * t898, t958, t423_f)),
+    );
+    let t425_f = fma(t796, t898, fma(t790, t899, fma(t786, t900, -s2_3)));
+    let t426_f = fma(t814, t895, fma(t808, t896, fma(t802, t897, t425_f)));
+    let t427_f = fma(t859 * t899, t971, fma(t858 * t900, t972, fma(t820, t894, t426_f)));
+    let t428_f = fma(
+        t862 * t896,
+        t968,
+        fma(t861 * t897, t969, fma(t860 * t898, t970, t427_f)),
+    );
+    let t429_f = fma(t797, t898, fma(t791, t899, fma(t755, t900, -s3_3)));
+    let t430_f = fma(t815, t895, fma(t809, t896, fma(t803, t897, t429_f)));
+    let t431_f = fma(t859 * t899, t983, fma(t858 * t900, t984, fma(t821, t894, t430_f)));
+    let t432_f = fma(
+        t862 * t896,
+        t980,
+        fma(t861 * t897, t981, fma(t860 * t898, t982, t431_f)),
+    );
+    let t433_f = fma(t798, t898, fma(t792, t899, fma(t680, t900, -s3_4)));
+    let t434_f = fma(t816, t895, fma(t810, t896, fma(t804, t897, t433_f)));
+    let t435_f = fma(t859 * t899, t995, fma(t858 * t900, t996, fma(t822, t894, t434_f)));
+    let t436_f = fma(
+        t862 * t896,
+        t992,
+        fma(t861 * t897, t993, fma(t860 * t898, t994, t435_f)),
+    );
+    let t437_f = fma(t799, t898, fma(t793, t899, fma(t598, t900, -s3_5)));
+    let t438_f = fma(t817, t895, fma(t811, t896, fma(t805, t897, t437_f)));
+    let t439_f = fma(
+        t859 * t899,
+        t1007,
+        fma(t858 * t900, t1008, fma(t823, t894, t438_f)),
+    );
+    let t440_f = fma(
+        t862 * t896,
+        t1004,
+        fma(t861 * t897, t1005, fma(t860 * t898, t1006, t439_f)),
+    );
+    let t441_f = fma(t800, t898, fma(t794, t899, fma(t516, t900, -s3_6)));
+    let t442_f = fma(t818, t895, fma(t812, t896, fma(t806, t897, t441_f)));
+    let t443_f = fma(
+        t859 * t899,
+        t1019,
+        fma(t858 * t900, t1020, fma(t824, t894, t442_f)),
+    );
+    let t444_f = fma(
+        t862 * t896,
+        t1016,
+        fma(t861 * t897, t1017, fma(t860 * t898, t1018, t443_f)),
+    );
+    let t445_f = fma(t801, t898, fma(t795, t899, fma(t434, t900, -s3_7)));
+    let t446_f = fma(t819, t895, fma(t813, t896, fma(t807, t897, t445_f)));
+    let t447_f = fma(
+        t860 * t898,
+        t1030,
+        fma(t859 * t899, t1031, fma(t858 * t900, t1032, t446_f)),
+    );
+    let t448_f = fma(
+        t863 * t895,
+        t1027,
+        fma(t862 * t896, t1028, fma(t861 * t897, t1029, t447_f)),
+    );
+    let t449_f = fma(
+        t860 * t910,
+        t910,
+        fma(t859 * t911, t911, fma(t858 * t912, t912, -p.q_weight[3])),
+    );
+    let t450_f = fma(
+        t863 * t907,
+        t907,
+        fma(t862 * t908, t908, fma(t861 * t909, t909, t449_f)),
+    );
+    let t451_f = fma(
+        t861 * t909,
+        t921,
+        fma(t860 * t910, t922, fma(t859 * t911, t923, t858 * t912 * t924)),
+    );
+    let t452_f = fma(
+        t861 * t909,
+        t933,
+        fma(t860 * t910, t934, fma(t859 * t911, t935, t858 * t912 * t936)),
+    );
+    let t453_f = fma(
+        t861 * t909,
+        t945,
+        fma(t860 * t910, t946, fma(t859 * t911, t947, t858 * t912 * t948)),
+    );
+    let t454_f = fma(t758, t910, fma(t787, t911, fma(t789, t912, -s1_4)));
+    let t455_f = fma(t522, t907, fma(t604, t908, fma(t685, t909, t454_f)));
+    let t456_f = fma(t859 * t911, t959, fma(t858 * t912, t960, fma(t440, t906, t455_f)));
+    let t457_f = fma(
+        t862 * t908,
+        t956,
+        fma(t861 * t909, t957, fma(t860 * t910, t958, t456_f)),
+    );
+    let t458_f = fma(t796, t910, fma(t790, t911, fma(t786, t912, -s2_4)));
+    let t459_f = fma(t814, t907, fma(t808, t908, fma(t802, t909, t458_f)));
+    let t460_f = fma(t859 * t911, t971, fma(t858 * t912, t972, fma(t820, t906, t459_f)));
+    let t461_f = fma(
+        t862 * t908,
+        t968,
+        fma(t861 * t909, t969, fma(t860 * t910, t970, t460_f)),
+    );
+    let t462_f = fma(t797, t910, fma(t791, t911, fma(t755, t912, -s3_4)));
+    let t463_f = fma(t815, t907, fma(t809, t908, fma(t803, t909, t462_f)));
+    let t464_f = fma(t859 * t911, t983, fma(t858 * t912, t984, fma(t821, t906, t463_f)));
+    let t465_f = fma(
+        t862 * t908,
+        t980,
+        fma(t861 * t909, t981, fma(t860 * t910, t982, t464_f)),
+    );
+    let t466_f = fma(t798, t910, fma(t792, t911, fma(t680, t912, -s4_4)));
+    let t467_f = fma(t816, t907, fma(t810, t908, fma(t804, t909, t466_f)));
+    let t468_f = fma(t859 * t911, t995, fma(t858 * t912, t996, fma(t822, t906, t467_f)));
+    let t469_f = fma(
+        t862 * t908,
+        t992,
+        fma(t861 * t909, t993, fma(t860 * t910, t994, t468_f)),
+    );
+    let t470_f = fma(t799, t910, fma(t793, t911, fma(t598, t912, -s4_5)));
+    let t471_f = fma(t817, t907, fma(t811, t908, fma(t805, t909, t470_f)));
+    let t472_f = fma(
+        t859 * t911,
+        t1007,
+        fma(t858 * t912, t1008, fma(t823, t906, t471_f)),
+    );
+    let t473_f = fma(
+        t862 * t908,
+        t1004,
+        fma(t861 * t909, t1005, fma(t860 * t910, t1006, t472_f)),
+    );
+    let t474_f = fma(t800, t910, fma(t794, t911, fma(t516, t912, -s4_6)));
+    let t475_f = fma(t818, t907, fma(t812, t908, fma(t806, t909, t474_f)));
+    let t476_f = fma(
+        t859 * t911,
+        t1019,
+        fma(t858 * t912, t1020, fma(t824, t906, t475_f)),
+    );
+    let t477_f = fma(
+        t862 * t908,
+        t1016,
+        fma(t861 * t909, t1017, fma(t860 * t910, t1018, t476_f)),
+    );
+    let t478_f = fma(t801, t910, fma(t795, t911, fma(t434, t912, -s4_7)));
+    let t479_f = fma(t819, t907, fma(t813, t908, fma(t807, t909, t478_f)));
+    let t480_f = fma(
+        t860 * t910,
+        t1030,
+        fma(t859 * t911, t1031, fma(t858 * t912, t1032, t479_f)),
+    );
+    let t481_f = fma(
+        t863 * t907,
+        t1027,
+        fma(t862 * t908, t1028, fma(t861 * t909, t1029, t480_f)),
+    );
+    let t482_f = fma(
+        t860 * t922,
+        t922,
+        fma(t859 * t923, t923, fma(t858 * t924, t924, -p.q_weight[4])),
+    );
+    let t483_f = fma(
+        t863 * t919,
+        t919,
+        fma(t862 * t920, t920, fma(t861 * t921, t921, t482_f)),
+    );
+    let t484_f = fma(
+        t861 * t921,
+        t933,
+        fma(t860 * t922, t934, fma(t859 * t923, t935, t858 * t924 * t936)),
+    );
+    let t485_f = fma(
+        t861 * t921,
+        t945,
+        fma(t860 * t922, t946, fma(t859 * t923, t947, t858 * t924 * t948)),
+    );
+    let t486_f = fma(t758, t922, fma(t787, t923, fma(t789, t924, -s1_5)));
+    let t487_f = fma(t522, t919, fma(t604, t920, fma(t685, t921, t486_f)));
+    let t488_f = fma(t859 * t923, t959, fma(t858 * t924, t960, fma(t440, t918, t487_f)));
+    let t489_f = fma(
+        t862 * t920,
+        t956,
+        fma(t861 * t921, t957, fma(t860 * t922, t958, t488_f)),
+    );
+    let t490_f = fma(t796, t922, fma(t790, t923, fma(t786, t924, -s2_5)));
+    let t491_f = fma(t814, t919, fma(t808, t920, fma(t802, t921, t490_f)));
+    let t492_f = fma(t859 * t923, t971, fma(t858 * t924, t972, fma(t820, t918, t491_f)));
+    let t493_f = fma(
+        t862 * t920,
+        t968,
+        fma(t861 * t921, t969, fma(t860 * t922, t970, t492_f)),
+    );
+    let t494_f = fma(t797, t922, fma(t791, t923, fma(t755, t924, -s3_5)));
+    let t495_f = fma(t815, t919, fma(t809, t920, fma(t803, t921, t494_f)));
+    let t496_f = fma(t859 * t923, t983, fma(t858 * t924, t984, fma(t821, t918, t495_f)));
+    let t497_f = fma(
+        t862 * t920,
+        t980,
+        fma(t861 * t921, t981, fma(t860 * t922, t982, t496_f)),
+    );
+    let t498_f = fma(t798, t922, fma(t792, t923, fma(t680, t924, -s4_5)));
+    let t499_f = fma(t816, t919, fma(t810, t920, fma(t804, t921, t498_f)));
+    let t500_f = fma(t859 * t923, t995, fma(t858 * t924, t996, fma(t822, t918, t499_f)));
+    let t501_f = fma(
+        t862 * t920,
+        t992,
+        fma(t861 * t921, t993, fma(t860 * t922, t994, t500_f)),
+    );
+    let t502_f = fma(t799, t922, fma(t793, t923, fma(t598, t924, -s5_5)));
+    let t503_f = fma(t817, t919, fma(t811, t920, fma(t805, t921, t502_f)));
+    let t504_f = fma(
+        t859 * t923,
+        t1007,
+        fma(t858 * t924, t1008, fma(t823, t918, t503_f)),
+    );
+    let t505_f = fma(
+        t862 * t920,
+        t1004,
+        fma(t861 * t921, t1005, fma(t860 * t922, t1006, t504_f)),
+    );
+    let t506_f = fma(t800, t922, fma(t794, t923, fma(t516, t924, -s5_6)));
+    let t507_f = fma(t818, t919, fma(t812, t920, fma(t806, t921, t506_f)));
+    let t508_f = fma(
+        t859 * t923,
+        t1019,
+        fma(t858 * t924, t1020, fma(t824, t918, t507_f)),
+    );
+    let t509_f = fma(
+        t862 * t920,
+        t1016,
+        fma(t861 * t921, t1017, fma(t860 * t922, t1018, t508_f)),
+    );
+    let t510_f = fma(t801, t922, fma(t795, t923, fma(t434, t924, -s5_7)));
+    let t511_f = fma(t819, t919, fma(t813, t920, fma(t807, t921, t510_f)));
+    let t512_f = fma(
+        t860 * t922,
+        t1030,
+        fma(t859 * t923, t1031, fma(t858 * t924, t1032, t511_f)),
+    );
+    let t513_f = fma(
+        t863 * t919,
+        t1027,
+        fma(t862 * t920, t1028, fma(t861 * t921, t1029, t512_f)),
+    );
+    let t514_f = fma(
+        t860 * t934,
+        t934,
+        fma(t859 * t935, t935, fma(t858 * t936, t936, -p.q_weight[5])),
+    );
+    let t515_f = fma(
+        t863 * t931,
+        t931,
+        fma(t862 * t932, t932, fma(t861 * t933, t933, t514_f)),
+    );
+    let t516_f = fma(
+        t861 * t933,
+        t945,
+        fma(t860 * t934, t946, fma(t859 * t935, t947, t858 * t936 * t948)),
+    );
+    let t517_f = fma(t758, t934, fma(t787, t935, fma(t789, t936, -s1_6)));
+    let t518_f = fma(t522, t931, fma(t604, t932, fma(t685, t933, t517_f)));
+    let t519_f = fma(t859 * t935, t959, fma(t858 * t936, t960, fma(t440, t930, t518_f)));
+    let t520_f = fma(
+        t862 * t932,
+        t956,
+        fma(t861 * t933, t957, fma(t860 * t934, t958, t519_f)),
+    );
+    let t521_f = fma(t796, t934, fma(t790, t935, fma(t786, t936, -s2_6)));
+    let t522_f = fma(t814, t931, fma(t808, t932, fma(t802, t933, t521_f)));
+    let t523_f = fma(t859 * t935, t971, fma(t858 * t936, t972, fma(t820, t930, t522_f)));
+    let t524_f = fma(
+        t862 * t932,
+        t968,
+        fma(t861 * t933, t969, fma(t860 * t934, t970, t523_f)),
+    );
+    let t525_f = fma(t797, t934, fma(t791, t935, fma(t755, t936, -s3_6)));
+    let t526_f = fma(t815, t931, fma(t809, t932, fma(t803, t933, t525_f)));
+    let t527_f = fma(t859 * t935, t983, fma(t858 * t936, t984, fma(t821, t930, t526_f)));
+    let t528_f = fma(
+        t862 * t932,
+        t980,
+        fma(t861 * t933, t981, fma(t860 * t934, t982, t527_f)),
+    );
+    let t529_f = fma(t798, t934, fma(t792, t935, fma(t680, t936, -s4_6)));
+    let t530_f = fma(t816, t931, fma(t810, t932, fma(t804, t933, t529_f)));
+    let t531_f = fma(t859 * t935, t995, fma(t858 * t936, t996, fma(t822, t930, t530_f)));
+    let t532_f = fma(
+        t862 * t932,
+        t992,
+        fma(t861 * t933, t993, fma(t860 * t934, t994, t531_f)),
+    );
+    let t533_f = fma(t799, t934, fma(t793, t935, fma(t598, t936, -s5_6)));
+    let t534_f = fma(t817, t931, fma(t811, t932, fma(t805, t933, t533_f)));
+    let t535_f = fma(
+        t859 * t935,
+        t1007,
+        fma(t858 * t936, t1008, fma(t823, t930, t534_f)),
+    );
+    let t536_f = fma(
+        t862 * t932,
+        t1004,
+        fma(t861 * t933, t1005, fma(t860 * t934, t1006, t535_f)),
+    );
+    let t537_f = fma(t800, t934, fma(t794, t935, fma(t516, t936, -s6_6)));
+    let t538_f = fma(t818, t931, fma(t812, t932, fma(t806, t933, t537_f)));
+    let t539_f = fma(
+        t859 * t935,
+        t1019,
+        fma(t858 * t936, t1020, fma(t824, t930, t538_f)),
+    );
+    let t540_f = fma(
+        t862 * t932,
+        t1016,
+        fma(t861 * t933, t1017, fma(t860 * t934, t1018, t539_f)),
+    );
+    let t541_f = fma(t801, t934, fma(t795, t935, fma(t434, t936, -s6_7)));
+    let t542_f = fma(t819, t931, fma(t813, t932, fma(t807, t933, t541_f)));
+    let t543_f = fma(
+        t860 * t934,
+        t1030,
+        fma(t859 * t935, t1031, fma(t858 * t936, t1032, t542_f)),
+    );
+    let t544_f = fma(
+        t863 * t931,
+        t1027,
+        fma(t862 * t932, t1028, fma(t861 * t933, t1029, t543_f)),
+    );
+    let t545_f = fma(
+        t860 * t946,
+        t946,
+        fma(t859 * t947, t947, fma(t858 * t948, t948, -p.q_weight[6])),
+    );
+    let t546_f = fma(
+        t863 * t943,
+        t943,
+        fma(t862 * t944, t944, fma(t861 * t945, t945, t545_f)),
+    );
+    let t547_f = fma(t758, t946, fma(t787, t947, fma(t789, t948, -s1_7)));
+    let t548_f = fma(t522, t943, fma(t604, t944, fma(t685, t945, t547_f)));
+    let t549_f = fma(t859 * t947, t959, fma(t858 * t948, t960, fma(t440, t942, t548_f)));
+    let t550_f = fma(
+        t862 * t944,
+        t956,
+        fma(t861 * t945, t957, fma(t860 * t946, t958, t549_f)),
+    );
+    let t551_f = fma(t796, t946, fma(t790, t947, fma(t786, t948, -s2_7)));
+    let t552_f = fma(t814, t943, fma(t808, t944, fma(t802, t945, t551_f)));
+    let t553_f = fma(t859 * t947, t971, fma(t858 * t948, t972, fma(t820, t942, t552_f)));
+    let t554_f = fma(
+        t862 * t944,
+        t968,
+        fma(t861 * t945, t969, fma(t860 * t946, t970, t553_f)),
+    );
+    let t555_f = fma(t797, t946, fma(t791, t947, fma(t755, t948, -s3_7)));
+    let t556_f = fma(t815, t943, fma(t809, t944, fma(t803, t945, t555_f)));
+    let t557_f = fma(t859 * t947, t983, fma(t858 * t948, t984, fma(t821, t942, t556_f)));
+    let t558_f = fma(
+        t862 * t944,
+        t980,
+        fma(t861 * t945, t981, fma(t860 * t946, t982, t557_f)),
+    );
+    let t559_f = fma(t798, t946, fma(t792, t947, fma(t680, t948, -s4_7)));
+    let t560_f = fma(t816, t943, fma(t810, t944, fma(t804, t945, t559_f)));
+    let t561_f = fma(t859 * t947, t995, fma(t858 * t948, t996, fma(t822, t942, t560_f)));
+    let t562_f = fma(
+        t862 * t944,
+        t992,
+        fma(t861 * t945, t993, fma(t860 * t946, t994, t561_f)),
+    );
+    let t563_f = fma(t799, t946, fma(t793, t947, fma(t598, t948, -s5_7)));
+    let t564_f = fma(t817, t943, fma(t811, t944, fma(t805, t945, t563_f)));
+    let t565_f = fma(
+        t859 * t947,
+        t1007,
+        fma(t858 * t948, t1008, fma(t823, t942, t564_f)),
+    );
+    let t566_f = fma(
+        t862 * t944,
+        t1004,
+        fma(t861 * t945, t1005, fma(t860 * t946, t1006, t565_f)),
+    );
+    let t567_f = fma(t800, t946, fma(t794, t947, fma(t516, t948, -s6_7)));
+    let t568_f = fma(t818, t943, fma(t812, t944, fma(t806, t945, t567_f)));
+    let t569_f = fma(
+        t859 * t947,
+        t1019,
+        fma(t858 * t948, t1020, fma(t824, t942, t568_f)),
+    );
+    let t570_f = fma(
+        t862 * t944,
+        t1016,
+        fma(t861 * t945, t1017, fma(t860 * t946, t1018, t569_f)),
+    );
+    let t571_f = fma(t801, t946, fma(t795, t947, fma(t434, t948, -s7_7)));
+    let t572_f = fma(t819, t943, fma(t813, t944, fma(t807, t945, t571_f)));
+    let t573_f = fma(
+        t860 * t946,
+        t1030,
+        fma(t859 * t947, t1031, fma(t858 * t948, t1032, t572_f)),
+    );
+    let t574_f = fma(
+        t863 * t943,
+        t1027,
+        fma(t862 * t944, t1028, fma(t861 * t945, t1029, t573_f)),
+    );
+    let t575_f = fma(
+        2.0 * t758,
+        t958,
+        fma(2.0 * t787, t959, fma(-2.0, s1_8, 2.0 * t789 * t960) - p.q_weight[7]),
+    );
+    let t576_f = fma(
+        2.0 * t522,
+        t955,
+        fma(2.0 * t604, t956, fma(2.0 * t685, t957, t575_f)),
+    );
+    let t577_f = fma(
+        t859 * t959,
+        t959,
+        fma(t858 * t960, t960, fma(2.0 * t440, t954, t576_f)),
+    );
+    let t578_f = fma(
+        t862 * t956,
+        t956,
+        fma(t861 * t957, t957, fma(t860 * t958, t958, t577_f)),
+    );
+    let t579_f = fma(t796, t958, fma(t790, t959, fma(t786, t960, -s1_9) - s2_8));
+    let t580_f = fma(t814, t955, fma(t808, t956, fma(t802, t957, t579_f)));
+    let t581_f = fma(t787, t971, fma(t789, t972, fma(t820, t954, t580_f)));
+    let t582_f = fma(t604, t968, fma(t685, t969, fma(t758, t970, t581_f)));
+    let t583_f = fma(t858 * t960, t972, fma(t440, t966, fma(t522, t967, t582_f)));
+    let t584_f = fma(
+        t861 * t957,
+        t969,
+        fma(t860 * t958, t970, fma(t859 * t959, t971, t583_f)),
+    );
+    let t585_f = fma(t797, t958, fma(t791, t959, fma(t755, t960, -s1_10) - s3_8));
+    let t586_f = fma(t815, t955, fma(t809, t956, fma(t803, t957, t585_f)));
+    let t587_f = fma(t787, t983, fma(t789, t984, fma(t821, t954, t586_f)));
+    let t588_f = fma(t604, t980, fma(t685, t981, fma(t758, t982, t587_f)));
+    let t589_f = fma(t858 * t960, t984, fma(t440, t978, fma(t522, t979, t588_f)));
+    let t590_f = fma(
+        t861 * t957,
+        t981,
+        fma(t860 * t958, t982, fma(t859 * t959, t983, t589_f)),
+    );
+    let t591_f = fma(t798, t958, fma(t792, t959, fma(t680, t960, -s1_11) - s4_8));
+    let t592_f = fma(t816, t955, fma(t810, t956, fma(t804, t957, t591_f)));
+    let t593_f = fma(t787, t995, fma(t789, t996, fma(t822, t954, t592_f)));
+    let t594_f = fma(t604, t992, fma(t685, t993, fma(t758, t994, t593_f)));
+    let t595_f = fma(t858 * t960, t996, fma(t440, t990, fma(t522, t991, t594_f)));
+    let t596_f = fma(
+        t861 * t957,
+        t993,
+        fma(t860 * t958, t994, fma(t859 * t959, t995, t595_f)),
+    );
+    let t597_f = fma(t799, t958, fma(t793, t959, fma(t598, t960, -s1_12) - s5_8));
+    let t598_f = fma(t817, t955, fma(t811, t956, fma(t805, t957, t597_f)));
+    let t599_f = fma(t787, t1007, fma(t789, t1008, fma(t823, t954, t598_f)));
+    let t600_f = fma(t604, t1004, fma(t685, t1005, fma(t758, t1006, t599_f)));
+    let t601_f = fma(t858 * t960, t1008, fma(t440, t1002, fma(t522, t1003, t600_f)));
+    let t602_f = fma(
+        t861 * t957,
+        t1005,
+        fma(t860 * t958, t1006, fma(t859 * t959, t1007, t601_f)),
+    );
+    let t603_f = fma(t800, t958, fma(t794, t959, fma(t516, t960, -s1_13) - s6_8));
+    let t604_f = fma(t818, t955, fma(t812, t956, fma(t806, t957, t603_f)));
+    let t605_f = fma(t787, t1019, fma(t789, t1020, fma(t824, t954, t604_f)));
+    let t606_f = fma(t604, t1016, fma(t685, t1017, fma(t758, t1018, t605_f)));
+    let t607_f = fma(t858 * t960, t1020, fma(t440, t1014, fma(t522, t1015, t606_f)));
+    let t608_f = fma(
+        t861 * t957,
+        t1017,
+        fma(t860 * t958, t1018, fma(t859 * t959, t1019, t607_f)),
+    );
+    let t609_f = fma(t801, t958, fma(t795, t959, fma(t434, t960, -s1_14) - s7_8));
+    let t610_f = fma(t819, t955, fma(t813, t956, fma(t807, t957, t609_f)));
+    let t611_f = fma(t758, t1030, fma(t787, t1031, fma(t789, t1032, t610_f)));
+    let t612_f = fma(t522, t1027, fma(t604, t1028, fma(t685, t1029, t611_f)));
+    let t613_f = fma(
+        t859 * t959,
+        t1031,
+        fma(t858 * t960, t1032, fma(t440, t1026, t612_f)),
+    );
+    let t614_f = fma(
+        t862 * t956,
+        t1028,
+        fma(t861 * t957, t1029, fma(t860 * t958, t1030, t613_f)),
+    );
+    let t615_f = fma(
+        2.0 * t796,
+        t970,
+        fma(2.0 * t790, t971, fma(-2.0, s2_9, 2.0 * t786 * t972) - p.q_weight[8]),
+    );
+    let t616_f = fma(
+        2.0 * t814,
+        t967,
+        fma(2.0 * t808, t968, fma(2.0 * t802, t969, t615_f)),
+    );
+    let t617_f = fma(
+        t859 * t971,
+        t971,
+        fma(t858 * t972, t972, fma(2.0 * t820, t966, t616_f)),
+    );
+    let t618_f = fma(
+        t862 * t968,
+        t968,
+        fma(t861 * t969, t969, fma(t860 * t970, t970, t617_f)),
+    );
+    let t619_f = fma(t797, t970, fma(t791, t971, fma(t755, t972, -s2_10) - s3_9));
+    let t620_f = fma(t815, t967, fma(t809, t968, fma(t803, t969, t619_f)));
+    let t621_f = fma(t790, t983, fma(t786, t984, fma(t821, t966, t620_f)));
+    let t622_f = fma(t808, t980, fma(t802, t981, fma(t796, t982, t621_f)));
+    let t623_f = fma(t858 * t972, t984, fma(t820, t978, fma(t814, t979, t622_f)));
+    let t624_f = fma(
+        t861 * t969,
+        t981,
+        fma(t860 * t970, t982, fma(t859 * t971, t983, t623_f)),
+    );
+    let t625_f = fma(t798, t970, fma(t792, t971, fma(t680, t972, -s2_11) - s4_9));
+    let t626_f = fma(t816, t967, fma(t810, t968, fma(t804, t969, t625_f)));
+    let t627_f = fma(t790, t995, fma(t786, t996, fma(t822, t966, t626_f)));
+    let t628_f = fma(t808, t992, fma(t802, t993, fma(t796, t994, t627_f)));
+    let t629_f = fma(t858 * t972, t996, fma(t820, t990, fma(t814, t991, t628_f)));
+    let t630_f = fma(
+        t861 * t969,
+        t993,
+        fma(t860 * t970, t994, fma(t859 * t971, t995, t629_f)),
+    );
+    let t631_f = fma(t799, t970, fma(t793, t971, fma(t598, t972, -s2_12) - s5_9));
+    let t632_f = fma(t817, t967, fma(t811, t968, fma(t805, t969, t631_f)));
+    let t633_f = fma(t790, t1007, fma(t786, t1008, fma(t823, t966, t632_f)));
+    let t634_f = fma(t808, t1004, fma(t802, t1005, fma(t796, t1006, t633_f)));
+    let t635_f = fma(t858 * t972, t1008, fma(t820, t1002, fma(t814, t1003, t634_f)));
+    let t636_f = fma(
+        t861 * t969,
+        t1005,
+        fma(t860 * t970, t1006, fma(t859 * t971, t1007, t635_f)),
+    );
+    let t637_f = fma(t800, t970, fma(t794, t971, fma(t516, t972, -s2_13) - s6_9));
+    let t638_f = fma(t818, t967, fma(t812, t968, fma(t806, t969, t637_f)));
+    let t639_f = fma(t790, t1019, fma(t786, t1020, fma(t824, t966, t638_f)));
+    let t640_f = fma(t808, t1016, fma(t802, t1017, fma(t796, t1018, t639_f)));
+    let t641_f = fma(t858 * t972, t1020, fma(t820, t1014, fma(t814, t1015, t640_f)));
+    let t642_f = fma(
+        t861 * t969,
+        t1017,
+        fma(t860 * t970, t1018, fma(t859 * t971, t1019, t641_f)),
+    );
+    let t643_f = fma(t801, t970, fma(t795, t971, fma(t434, t972, -s2_14) - s7_9));
+    let t644_f = fma(t819, t967, fma(t813, t968, fma(t807, t969, t643_f)));
+    let t645_f = fma(t796, t1030, fma(t790, t1031, fma(t786, t1032, t644_f)));
+    let t646_f = fma(t814, t1027, fma(t808, t1028, fma(t802, t1029, t645_f)));
+    let t647_f = fma(
+        t859 * t971,
+        t1031,
+        fma(t858 * t972, t1032, fma(t820, t1026, t646_f)),
+    );
+    let t648_f = fma(
+        t862 * t968,
+        t1028,
+        fma(t861 * t969, t1029, fma(t860 * t970, t1030, t647_f)),
+    );
+    let t649_f = fma(
+        2.0 * t797,
+        t982,
+        fma(2.0 * t791, t983, fma(-2.0, s3_10, 2.0 * t755 * t984) - p.q_weight[9]),
+    );
+    let t650_f = fma(
+        2.0 * t815,
+        t979,
+        fma(2.0 * t809, t980, fma(2.0 * t803, t981, t649_f)),
+    );
+    let t651_f = fma(
+        t859 * t983,
+        t983,
+        fma(t858 * t984, t984, fma(2.0 * t821, t978, t650_f)),
+    );
+    let t652_f = fma(
+        t862 * t980,
+        t980,
+        fma(t861 * t981, t981, fma(t860 * t982, t982, t651_f)),
+    );
+    let t653_f = fma(t798, t982, fma(t792, t983, fma(t680, t984, -s3_11) - s4_10));
+    let t654_f = fma(t816, t979, fma(t810, t980, fma(t804, t981, t653_f)));
+    let t655_f = fma(t791, t995, fma(t755, t996, fma(t822, t978, t654_f)));
+    let t656_f = fma(t809, t992, fma(t803, t993, fma(t797, t994, t655_f)));
+    let t657_f = fma(t858 * t984, t996, fma(t821, t990, fma(t815, t991, t656_f)));
+    let t658_f = fma(
+        t861 * t981,
+        t993,
+        fma(t860 * t982, t994, fma(t859 * t983, t995, t657_f)),
+    );
+    let t659_f = fma(t799, t982, fma(t793, t983, fma(t598, t984, -s3_12) - s5_10));
+    let t660_f = fma(t817, t979, fma(t811, t980, fma(t805, t981, t659_f)));
+    let t661_f = fma(t791, t1007, fma(t755, t1008, fma(t823, t978, t660_f)));
+    let t662_f = fma(t809, t1004, fma(t803, t1005, fma(t797, t1006, t661_f)));
+    let t663_f = fma(t858 * t984, t1008, fma(t821, t1002, fma(t815, t1003, t662_f)));
+    let t664_f = fma(
+        t861 * t981,
+        t1005,
+        fma(t860 * t982, t1006, fma(t859 * t983, t1007, t663_f)),
+    );
+    let t665_f = fma(t800, t982, fma(t794, t983, fma(t516, t984, -s3_13) - s6_10));
+    let t666_f = fma(t818, t979, fma(t812, t980, fma(t806, t981, t665_f)));
+    let t667_f = fma(t791, t1019, fma(t755, t1020, fma(t824, t978, t666_f)));
+    let t668_f = fma(t809, t1016, fma(t803, t1017, fma(t797, t1018, t667_f)));
+    let t669_f = fma(t858 * t984, t1020, fma(t821, t1014, fma(t815, t1015, t668_f)));
+    let t670_f = fma(
+        t861 * t981,
+        t1017,
+        fma(t860 * t982, t1018, fma(t859 * t983, t1019, t669_f)),
+    );
+    let t671_f = fma(t801, t982, fma(t795, t983, fma(t434, t984, -s3_14) - s7_10));
+    let t672_f = fma(t819, t979, fma(t813, t980, fma(t807, t981, t671_f)));
+    let t673_f = fma(t797, t1030, fma(t791, t1031, fma(t755, t1032, t672_f)));
+    let t674_f = fma(t815, t1027, fma(t809, t1028, fma(t803, t1029, t673_f)));
+    let t675_f = fma(
+        t859 * t983,
+        t1031,
+        fma(t858 * t984, t1032, fma(t821, t1026, t674_f)),
+    );
+    let t676_f = fma(
+        t862 * t980,
+        t1028,
+        fma(t861 * t981, t1029, fma(t860 * t982, t1030, t675_f)),
+    );
+    let t677_f = fma(
+        2.0 * t798,
+        t994,
+        fma(2.0 * t792, t995, fma(-2.0, s4_11, 2.0 * t680 * t996) - p.q_weight[10]),
+    );
+    let t678_f = fma(
+        2.0 * t816,
+        t991,
+        fma(2.0 * t810, t992, fma(2.0 * t804, t993, t677_f)),
+    );
+    let t679_f = fma(
+        t859 * t995,
+        t995,
+        fma(t858 * t996, t996, fma(2.0 * t822, t990, t678_f)),
+    );
+    let t680_f = fma(
+        t862 * t992,
+        t992,
+        fma(t861 * t993, t993, fma(t860 * t994, t994, t679_f)),
+    );
+    let t681_f = fma(t799, t994, fma(t793, t995, fma(t598, t996, -s4_12) - s5_11));
+    let t682_f = fma(t817, t991, fma(t811, t992, fma(t805, t993, t681_f)));
+    let t683_f = fma(t792, t1007, fma(t680, t1008, fma(t823, t990, t682_f)));
+    let t684_f = fma(t810, t1004, fma(t804, t1005, fma(t798, t1006, t683_f)));
+    let t685_f = fma(t858 * t996, t1008, fma(t822, t1002, fma(t816, t1003, t684_f)));
+    let t686_f = fma(
+        t861 * t993,
+        t1005,
+        fma(t860 * t994, t1006, fma(t859 * t995, t1007, t685_f)),
+    );
+    let t687_f = fma(t800, t994, fma(t794, t995, fma(t516, t996, -s4_13) - s6_11));
+    let t688_f = fma(t818, t991, fma(t812, t992, fma(t806, t993, t687_f)));
+    let t689_f = fma(t792, t1019, fma(t680, t1020, fma(t824, t990, t688_f)));
+    let t690_f = fma(t810, t1016, fma(t804, t1017, fma(t798, t1018, t689_f)));
+    let t691_f = fma(t858 * t996, t1020, fma(t822, t1014, fma(t816, t1015, t690_f)));
+    let t692_f = fma(
+        t861 * t993,
+        t1017,
+        fma(t860 * t994, t1018, fma(t859 * t995, t1019, t691_f)),
+    );
+    let t693_f = fma(t801, t994, fma(t795, t995, fma(t434, t996, -s4_14) - s7_11));
+    let t694_f = fma(t819, t991, fma(t813, t992, fma(t807, t993, t693_f)));
+    let t695_f = fma(t798, t1030, fma(t792, t1031, fma(t680, t1032, t694_f)));
+    let t696_f = fma(t816, t1027, fma(t810, t1028, fma(t804, t1029, t695_f)));
+    let t697_f = fma(
+        t859 * t995,
+        t1031,
+        fma(t858 * t996, t1032, fma(t822, t1026, t696_f)),
+    );
+    let t698_f = fma(
+        t862 * t992,
+        t1028,
+        fma(t861 * t993, t1029, fma(t860 * t994, t1030, t697_f)),
+    );
+    let t699_f = fma(
+        2.0 * t799,
+        t1006,
+        fma(2.0 * t793, t1007, fma(-2.0, s5_12, 2.0 * t598 * t1008) - p.q_weight[11]),
+    );
+    let t700_f = fma(
+        2.0 * t817,
+        t1003,
+        fma(2.0 * t811, t1004, fma(2.0 * t805, t1005, t699_f)),
+    );
+    let t701_f = fma(
+        t859 * t1007,
+        t1007,
+        fma(t858 * t1008, t1008, fma(2.0 * t823, t1002, t700_f)),
+    );
+    let t702_f = fma(
+        t862 * t1004,
+        t1004,
+        fma(t861 * t1005, t1005, fma(t860 * t1006, t1006, t701_f)),
+    );
+    let t703_f = fma(t800, t1006, fma(t794, t1007, fma(t516, t1008, -s5_13) - s6_12));
+    let t704_f = fma(t818, t1003, fma(t812, t1004, fma(t806, t1005, t703_f)));
+    let t705_f = fma(t793, t1019, fma(t598, t1020, fma(t824, t1002, t704_f)));
+    let t706_f = fma(t811, t1016, fma(t805, t1017, fma(t799, t1018, t705_f)));
+    let t707_f = fma(t858 * t1008, t1020, fma(t823, t1014, fma(t817, t1015, t706_f)));
+    let t708_f = fma(
+        t861 * t1005,
+        t1017,
+        fma(t860 * t1006, t1018, fma(t859 * t1007, t1019, t707_f)),
+    );
+    let t709_f = fma(t801, t1006, fma(t795, t1007, fma(t434, t1008, -s5_14) - s7_12));
+    let t710_f = fma(t819, t1003, fma(t813, t1004, fma(t807, t1005, t709_f)));
+    let t711_f = fma(t799, t1030, fma(t793, t1031, fma(t598, t1032, t710_f)));
+    let t712_f = fma(t817, t1027, fma(t811, t1028, fma(t805, t1029, t711_f)));
+    let t713_f = fma(
+        t859 * t1007,
+        t1031,
+        fma(t858 * t1008, t1032, fma(t823, t1026, t712_f)),
+    );
+    let t714_f = fma(
+        t862 * t1004,
+        t1028,
+        fma(t861 * t1005, t1029, fma(t860 * t1006, t1030, t713_f)),
+    );
+    let t715_f = fma(
+        2.0 * t800,
+        t1018,
+        fma(2.0 * t794, t1019, fma(-2.0, s6_13, 2.0 * t516 * t1020) - p.q_weight[12]),
+    );
+    let t716_f = fma(
+        2.0 * t818,
+        t1015,
+        fma(2.0 * t812, t1016, fma(2.0 * t806, t1017, t715_f)),
+    );
+    let t717_f = fma(
+        t859 * t1019,
+        t1019,
+        fma(t858 * t1020, t1020, fma(2.0 * t824, t1014, t716_f)),
+    );
+    let t718_f = fma(
+        t862 * t1016,
+        t1016,
+        fma(t861 * t1017, t1017, fma(t860 * t1018, t1018, t717_f)),
+    );
+    let t719_f = fma(t801, t1018, fma(t795, t1019, fma(t434, t1020, -s6_14) - s7_13));
+    let t720_f = fma(t819, t1015, fma(t813, t1016, fma(t807, t1017, t719_f)));
+    let t721_f = fma(t800, t1030, fma(t794, t1031, fma(t516, t1032, t720_f)));
+    let t722_f = fma(t818, t1027, fma(t812, t1028, fma(t806, t1029, t721_f)));
+    let t723_f = fma(
+        t859 * t1019,
+        t1031,
+        fma(t858 * t1020, t1032, fma(t824, t1026, t722_f)),
+    );
+    let t724_f = fma(
+        t862 * t1016,
+        t1028,
+        fma(t861 * t1017, t1029, fma(t860 * t1018, t1030, t723_f)),
+    );
+    let t725_f = fma(
+        2.0 * t801,
+        t1030,
+        fma(2.0 * t795, t1031, fma(-2.0, s7_14, 2.0 * t434 * t1032) - p.q_weight[13]),
+    );
+    let t726_f = fma(
+        2.0 * t819,
+        t1027,
+        fma(2.0 * t813, t1028, fma(2.0 * t807, t1029, t725_f)),
+    );
+    let t727_f = fma(
+        t860 * t1030,
+        t1030,
+        fma(t859 * t1031, t1031, fma(t858 * t1032, t1032, t726_f)),
+    );
+    let t728_f = fma(
+        t863 * t1027,
+        t1027,
+        fma(t862 * t1028, t1028, fma(t861 * t1029, t1029, t727_f)),
+    );
     [
-        t858 * t876 * t876 - p.q_weight[0] + t859 * t875 * t875 + t860 * t874 * t874
-            + t861 * t873 * t873 + t862 * t872 * t872 + t863 * t871 * t871
-            + t864 * t870 * t870,
-        t858 * t876 * t888 + t859 * t875 * t887 + t860 * t874 * t886 + t861 * t873 * t885
-            + t862 * t872 * t884 + t863 * t871 * t883 + t864 * t870 * t882,
-        t858 * t876 * t900 + t859 * t875 * t899 + t860 * t874 * t898 + t861 * t873 * t897
-            + t862 * t872 * t896 + t863 * t871 * t895 + t864 * t870 * t894,
-        t858 * t876 * t912 + t859 * t875 * t911 + t860 * t874 * t910 + t861 * t873 * t909
-            + t862 * t872 * t908 + t863 * t871 * t907 + t864 * t870 * t906,
-        t858 * t876 * t924 + t859 * t875 * t923 + t860 * t874 * t922 + t861 * t873 * t921
-            + t862 * t872 * t920 + t863 * t871 * t919 + t864 * t870 * t918,
-        t858 * t876 * t936 + t859 * t875 * t935 + t860 * t874 * t934 + t861 * t873 * t933
-            + t862 * t872 * t932 + t863 * t871 * t931 + t864 * t870 * t930,
-        t858 * t876 * t948 + t859 * t875 * t947 + t860 * t874 * t946 + t861 * t873 * t945
-            + t862 * t872 * t944 + t863 * t871 * t943 + t864 * t870 * t942,
-        t789 * t876 - s1_1 + t787 * t875 + t758 * t874 + t685 * t873 + t604 * t872
-            + t522 * t871 + t440 * t870 + t858 * t876 * t960 + t859 * t875 * t959
-            + t860 * t874 * t958 + t861 * t873 * t957 + t862 * t872 * t956
-            + t863 * t871 * t955 + t864 * t870 * t954,
-        t786 * t876 - s1_2 + t790 * t875 + t796 * t874 + t802 * t873 + t808 * t872
-            + t814 * t871 + t820 * t870 + t858 * t876 * t972 + t859 * t875 * t971
-            + t860 * t874 * t970 + t861 * t873 * t969 + t862 * t872 * t968
-            + t863 * t871 * t967 + t864 * t870 * t966,
-        t755 * t876 - s1_3 + t791 * t875 + t797 * t874 + t803 * t873 + t809 * t872
-            + t815 * t871 + t821 * t870 + t858 * t876 * t984 + t859 * t875 * t983
-            + t860 * t874 * t982 + t861 * t873 * t981 + t862 * t872 * t980
-            + t863 * t871 * t979 + t864 * t870 * t978,
-        t680 * t876 - s1_4 + t792 * t875 + t798 * t874 + t804 * t873 + t810 * t872
-            + t816 * t871 + t822 * t870 + t858 * t876 * t996 + t859 * t875 * t995
-            + t860 * t874 * t994 + t861 * t873 * t993 + t862 * t872 * t992
-            + t863 * t871 * t991 + t864 * t870 * t990,
-        t598 * t876 - s1_5 + t793 * t875 + t799 * t874 + t805 * t873 + t811 * t872
-            + t817 * t871 + t823 * t870 + t858 * t876 * t1008 + t859 * t875 * t1007
-            + t860 * t874 * t1006 + t861 * t873 * t1005 + t862 * t872 * t1004
-            + t863 * t871 * t1003 + t864 * t870 * t1002,
-        t516 * t876 - s1_6 + t794 * t875 + t800 * t874 + t806 * t873 + t812 * t872
-            + t818 * t871 + t824 * t870 + t858 * t876 * t1020 + t859 * t875 * t1019
-            + t860 * t874 * t1018 + t861 * t873 * t1017 + t862 * t872 * t1016
-            + t863 * t871 * t1015 + t864 * t870 * t1014,
-        t434 * t876 - s1_7 + t795 * t875 + t801 * t874 + t807 * t873 + t813 * t872
-            + t819 * t871 + t858 * t876 * t1032 + t859 * t875 * t1031
-            + t860 * t874 * t1030 + t861 * t873 * t1029 + t862 * t872 * t1028
-            + t863 * t871 * t1027 + t864 * t870 * t1026,
-        t858 * t888 * t888 - p.q_weight[1] + t859 * t887 * t887 + t860 * t886 * t886
-            + t861 * t885 * t885 + t862 * t884 * t884 + t863 * t883 * t883
-            + t864 * t882 * t882,
-        t858 * t888 * t900 + t859 * t887 * t899 + t860 * t886 * t898 + t861 * t885 * t897
-            + t862 * t884 * t896 + t863 * t883 * t895 + t864 * t882 * t894,
-        t858 * t888 * t912 + t859 * t887 * t911 + t860 * t886 * t910 + t861 * t885 * t909
-            + t862 * t884 * t908 + t863 * t883 * t907 + t864 * t882 * t906,
-        t858 * t888 * t924 + t859 * t887 * t923 + t860 * t886 * t922 + t861 * t885 * t921
-            + t862 * t884 * t920 + t863 * t883 * t919 + t864 * t882 * t918,
-        t858 * t888 * t936 + t859 * t887 * t935 + t860 * t886 * t934 + t861 * t885 * t933
-            + t862 * t884 * t932 + t863 * t883 * t931 + t864 * t882 * t930,
-        t858 * t888 * t948 + t859 * t887 * t947 + t860 * t886 * t946 + t861 * t885 * t945
-            + t862 * t884 * t944 + t863 * t883 * t943 + t864 * t882 * t942,
-        t789 * t888 - s1_2 + t787 * t887 + t758 * t886 + t685 * t885 + t604 * t884
-            + t522 * t883 + t440 * t882 + t858 * t888 * t960 + t859 * t887 * t959
-            + t860 * t886 * t958 + t861 * t885 * t957 + t862 * t884 * t956
-            + t863 * t883 * t955 + t864 * t882 * t954,
-        t786 * t888 - s2_2 + t790 * t887 + t796 * t886 + t802 * t885 + t808 * t884
-            + t814 * t883 + t820 * t882 + t858 * t888 * t972 + t859 * t887 * t971
-            + t860 * t886 * t970 + t861 * t885 * t969 + t862 * t884 * t968
-            + t863 * t883 * t967 + t864 * t882 * t966,
-        t755 * t888 - s2_3 + t791 * t887 + t797 * t886 + t803 * t885 + t809 * t884
-            + t815 * t883 + t821 * t882 + t858 * t888 * t984 + t859 * t887 * t983
-            + t860 * t886 * t982 + t861 * t885 * t981 + t862 * t884 * t980
-            + t863 * t883 * t979 + t864 * t882 * t978,
-        t680 * t888 - s2_4 + t792 * t887 + t798 * t886 + t804 * t885 + t810 * t884
-            + t816 * t883 + t822 * t882 + t858 * t888 * t996 + t859 * t887 * t995
-            + t860 * t886 * t994 + t861 * t885 * t993 + t862 * t884 * t992
-            + t863 * t883 * t991 + t864 * t882 * t990,
-        t598 * t888 - s2_5 + t793 * t887 + t799 * t886 + t805 * t885 + t811 * t884
-            + t817 * t883 + t823 * t882 + t858 * t888 * t1008 + t859 * t887 * t1007
-            + t860 * t886 * t1006 + t861 * t885 * t1005 + t862 * t884 * t1004
-            + t863 * t883 * t1003 + t864 * t882 * t1002,
-        t516 * t888 - s2_6 + t794 * t887 + t800 * t886 + t806 * t885 + t812 * t884
-            + t818 * t883 + t824 * t882 + t858 * t888 * t1020 + t859 * t887 * t1019
-            + t860 * t886 * t1018 + t861 * t885 * t1017 + t862 * t884 * t1016
-            + t863 * t883 * t1015 + t864 * t882 * t1014,
-        t434 * t888 - s2_7 + t795 * t887 + t801 * t886 + t807 * t885 + t813 * t884
-            + t819 * t883 + t858 * t888 * t1032 + t859 * t887 * t1031
-            + t860 * t886 * t1030 + t861 * t885 * t1029 + t862 * t884 * t1028
-            + t863 * t883 * t1027 + t864 * t882 * t1026,
-        t858 * t900 * t900 - p.q_weight[2] + t859 * t899 * t899 + t860 * t898 * t898
-            + t861 * t897 * t897 + t862 * t896 * t896 + t863 * t895 * t895
-            + t864 * t894 * t894,
-        t858 * t900 * t912 + t859 * t899 * t911 + t860 * t898 * t910 + t861 * t897 * t909
-            + t862 * t896 * t908 + t863 * t895 * t907 + t864 * t894 * t906,
-        t858 * t900 * t924 + t859 * t899 * t923 + t860 * t898 * t922 + t861 * t897 * t921
-            + t862 * t896 * t920 + t863 * t895 * t919 + t864 * t894 * t918,
-        t858 * t900 * t936 + t859 * t899 * t935 + t860 * t898 * t934 + t861 * t897 * t933
-            + t862 * t896 * t932 + t863 * t895 * t931 + t864 * t894 * t930,
-        t858 * t900 * t948 + t859 * t899 * t947 + t860 * t898 * t946 + t861 * t897 * t945
-            + t862 * t896 * t944 + t863 * t895 * t943 + t864 * t894 * t942,
-        t789 * t900 - s1_3 + t787 * t899 + t758 * t898 + t685 * t897 + t604 * t896
-            + t522 * t895 + t440 * t894 + t858 * t900 * t960 + t859 * t899 * t959
-            + t860 * t898 * t958 + t861 * t897 * t957 + t862 * t896 * t956
-            + t863 * t895 * t955 + t864 * t894 * t954,
-        t786 * t900 - s2_3 + t790 * t899 + t796 * t898 + t802 * t897 + t808 * t896
-            + t814 * t895 + t820 * t894 + t858 * t900 * t972 + t859 * t899 * t971
-            + t860 * t898 * t970 + t861 * t897 * t969 + t862 * t896 * t968
-            + t863 * t895 * t967 + t864 * t894 * t966,
-        t755 * t900 - s3_3 + t791 * t899 + t797 * t898 + t803 * t897 + t809 * t896
-            + t815 * t895 + t821 * t894 + t858 * t900 * t984 + t859 * t899 * t983
-            + t860 * t898 * t982 + t861 * t897 * t981 + t862 * t896 * t980
-            + t863 * t895 * t979 + t864 * t894 * t978,
-        t680 * t900 - s3_4 + t792 * t899 + t798 * t898 + t804 * t897 + t810 * t896
-            + t816 * t895 + t822 * t894 + t858 * t900 * t996 + t859 * t899 * t995
-            + t860 * t898 * t994 + t861 * t897 * t993 + t862 * t896 * t992
-            + t863 * t895 * t991 + t864 * t894 * t990,
-        t598 * t900 - s3_5 + t793 * t899 + t799 * t898 + t805 * t897 + t811 * t896
-            + t817 * t895 + t823 * t894 + t858 * t900 * t1008 + t859 * t899 * t1007
-            + t860 * t898 * t1006 + t861 * t897 * t1005 + t862 * t896 * t1004
-            + t863 * t895 * t1003 + t864 * t894 * t1002,
-        t516 * t900 - s3_6 + t794 * t899 + t800 * t898 + t806 * t897 + t812 * t896
-            + t818 * t895 + t824 * t894 + t858 * t900 * t1020 + t859 * t899 * t1019
-            + t860 * t898 * t1018 + t861 * t897 * t1017 + t862 * t896 * t1016
-            + t863 * t895 * t1015 + t864 * t894 * t1014,
-        t434 * t900 - s3_7 + t795 * t899 + t801 * t898 + t807 * t897 + t813 * t896
-            + t819 * t895 + t858 * t900 * t1032 + t859 * t899 * t1031
-            + t860 * t898 * t1030 + t861 * t897 * t1029 + t862 * t896 * t1028
-            + t863 * t895 * t1027 + t864 * t894 * t1026,
-        t858 * t912 * t912 - p.q_weight[3] + t859 * t911 * t911 + t860 * t910 * t910
-            + t861 * t909 * t909 + t862 * t908 * t908 + t863 * t907 * t907
-            + t864 * t906 * t906,
-        t858 * t912 * t924 + t859 * t911 * t923 + t860 * t910 * t922 + t861 * t909 * t921
-            + t862 * t908 * t920 + t863 * t907 * t919 + t864 * t906 * t918,
-        t858 * t912 * t936 + t859 * t911 * t935 + t860 * t910 * t934 + t861 * t909 * t933
-            + t862 * t908 * t932 + t863 * t907 * t931 + t864 * t906 * t930,
-        t858 * t912 * t948 + t859 * t911 * t947 + t860 * t910 * t946 + t861 * t909 * t945
-            + t862 * t908 * t944 + t863 * t907 * t943 + t864 * t906 * t942,
-        t789 * t912 - s1_4 + t787 * t911 + t758 * t910 + t685 * t909 + t604 * t908
-            + t522 * t907 + t440 * t906 + t858 * t912 * t960 + t859 * t911 * t959
-            + t860 * t910 * t958 + t861 * t909 * t957 + t862 * t908 * t956
-            + t863 * t907 * t955 + t864 * t906 * t954,
-        t786 * t912 - s2_4 + t790 * t911 + t796 * t910 + t802 * t909 + t808 * t908
-            + t814 * t907 + t820 * t906 + t858 * t912 * t972 + t859 * t911 * t971
-            + t860 * t910 * t970 + t861 * t909 * t969 + t862 * t908 * t968
-            + t863 * t907 * t967 + t864 * t906 * t966,
-        t755 * t912 - s3_4 + t791 * t911 + t797 * t910 + t803 * t909 + t809 * t908
-            + t815 * t907 + t821 * t906 + t858 * t912 * t984 + t859 * t911 * t983
-            + t860 * t910 * t982 + t861 * t909 * t981 + t862 * t908 * t980
-            + t863 * t907 * t979 + t864 * t906 * t978,
-        t680 * t912 - s4_4 + t792 * t911 + t798 * t910 + t804 * t909 + t810 * t908
-            + t816 * t907 + t822 * t906 + t858 * t912 * t996 + t859 * t911 * t995
-            + t860 * t910 * t994 + t861 * t909 * t993 + t862 * t908 * t992
-            + t863 * t907 * t991 + t864 * t906 * t990,
-        t598 * t912 - s4_5 + t793 * t911 + t799 * t910 + t805 * t909 + t811 * t908
-            + t817 * t907 + t823 * t906 + t858 * t912 * t1008 + t859 * t911 * t1007
-            + t860 * t910 * t1006 + t861 * t909 * t1005 + t862 * t908 * t1004
-            + t863 * t907 * t1003 + t864 * t906 * t1002,
-        t516 * t912 - s4_6 + t794 * t911 + t800 * t910 + t806 * t909 + t812 * t908
-            + t818 * t907 + t824 * t906 + t858 * t912 * t1020 + t859 * t911 * t1019
-            + t860 * t910 * t1018 + t861 * t909 * t1017 + t862 * t908 * t1016
-            + t863 * t907 * t1015 + t864 * t906 * t1014,
-        t434 * t912 - s4_7 + t795 * t911 + t801 * t910 + t807 * t909 + t813 * t908
-            + t819 * t907 + t858 * t912 * t1032 + t859 * t911 * t1031
-            + t860 * t910 * t1030 + t861 * t909 * t1029 + t862 * t908 * t1028
-            + t863 * t907 * t1027 + t864 * t906 * t1026,
-        t858 * t924 * t924 - p.q_weight[4] + t859 * t923 * t923 + t860 * t922 * t922
-            + t861 * t921 * t921 + t862 * t920 * t920 + t863 * t919 * t919
-            + t864 * t918 * t918,
-        t858 * t924 * t936 + t859 * t923 * t935 + t860 * t922 * t934 + t861 * t921 * t933
-            + t862 * t920 * t932 + t863 * t919 * t931 + t864 * t918 * t930,
-        t858 * t924 * t948 + t859 * t923 * t947 + t860 * t922 * t946 + t861 * t921 * t945
-            + t862 * t920 * t944 + t863 * t919 * t943 + t864 * t918 * t942,
-        t789 * t924 - s1_5 + t787 * t923 + t758 * t922 + t685 * t921 + t604 * t920
-            + t522 * t919 + t440 * t918 + t858 * t924 * t960 + t859 * t923 * t959
-            + t860 * t922 * t958 + t861 * t921 * t957 + t862 * t920 * t956
-            + t863 * t919 * t955 + t864 * t918 * t954,
-        t786 * t924 - s2_5 + t790 * t923 + t796 * t922 + t802 * t921 + t808 * t920
-            + t814 * t919 + t820 * t918 + t858 * t924 * t972 + t859 * t923 * t971
-            + t860 * t922 * t970 + t861 * t921 * t969 + t862 * t920 * t968
-            + t863 * t919 * t967 + t864 * t918 * t966,
-        t755 * t924 - s3_5 + t791 * t923 + t797 * t922 + t803 * t921 + t809 * t920
-            + t815 * t919 + t821 * t918 + t858 * t924 * t984 + t859 * t923 * t983
-            + t860 * t922 * t982 + t861 * t921 * t981 + t862 * t920 * t980
-            + t863 * t919 * t979 + t864 * t918 * t978,
-        t680 * t924 - s4_5 + t792 * t923 + t798 * t922 + t804 * t921 + t810 * t920
-            + t816 * t919 + t822 * t918 + t858 * t924 * t996 + t859 * t923 * t995
-            + t860 * t922 * t994 + t861 * t921 * t993 + t862 * t920 * t992
-            + t863 * t919 * t991 + t864 * t918 * t990,
-        t598 * t924 - s5_5 + t793 * t923 + t799 * t922 + t805 * t921 + t811 * t920
-            + t817 * t919 + t823 * t918 + t858 * t924 * t1008 + t859 * t923 * t1007
-            + t860 * t922 * t1006 + t861 * t921 * t1005 + t862 * t920 * t1004
-            + t863 * t919 * t1003 + t864 * t918 * t1002,
-        t516 * t924 - s5_6 + t794 * t923 + t800 * t922 + t806 * t921 + t812 * t920
-            + t818 * t919 + t824 * t918 + t858 * t924 * t1020 + t859 * t923 * t1019
-            + t860 * t922 * t1018 + t861 * t921 * t1017 + t862 * t920 * t1016
-            + t863 * t919 * t1015 + t864 * t918 * t1014,
-        t434 * t924 - s5_7 + t795 * t923 + t801 * t922 + t807 * t921 + t813 * t920
-            + t819 * t919 + t858 * t924 * t1032 + t859 * t923 * t1031
-            + t860 * t922 * t1030 + t861 * t921 * t1029 + t862 * t920 * t1028
-            + t863 * t919 * t1027 + t864 * t918 * t1026,
-        t858 * t936 * t936 - p.q_weight[5] + t859 * t935 * t935 + t860 * t934 * t934
-            + t861 * t933 * t933 + t862 * t932 * t932 + t863 * t931 * t931
-            + t864 * t930 * t930,
-        t858 * t936 * t948 + t859 * t935 * t947 + t860 * t934 * t946 + t861 * t933 * t945
-            + t862 * t932 * t944 + t863 * t931 * t943 + t864 * t930 * t942,
-        t789 * t936 - s1_6 + t787 * t935 + t758 * t934 + t685 * t933 + t604 * t932
-            + t522 * t931 + t440 * t930 + t858 * t936 * t960 + t859 * t935 * t959
-            + t860 * t934 * t958 + t861 * t933 * t957 + t862 * t932 * t956
-            + t863 * t931 * t955 + t864 * t930 * t954,
-        t786 * t936 - s2_6 + t790 * t935 + t796 * t934 + t802 * t933 + t808 * t932
-            + t814 * t931 + t820 * t930 + t858 * t936 * t972 + t859 * t935 * t971
-            + t860 * t934 * t970 + t861 * t933 * t969 + t862 * t932 * t968
-            + t863 * t931 * t967 + t864 * t930 * t966,
-        t755 * t936 - s3_6 + t791 * t935 + t797 * t934 + t803 * t933 + t809 * t932
-            + t815 * t931 + t821 * t930 + t858 * t936 * t984 + t859 * t935 * t983
-            + t860 * t934 * t982 + t861 * t933 * t981 + t862 * t932 * t980
-            + t863 * t931 * t979 + t864 * t930 * t978,
-        t680 * t936 - s4_6 + t792 * t935 + t798 * t934 + t804 * t933 + t810 * t932
-            + t816 * t931 + t822 * t930 + t858 * t936 * t996 + t859 * t935 * t995
-            + t860 * t934 * t994 + t861 * t933 * t993 + t862 * t932 * t992
-            + t863 * t931 * t991 + t864 * t930 * t990,
-        t598 * t936 - s5_6 + t793 * t935 + t799 * t934 + t805 * t933 + t811 * t932
-            + t817 * t931 + t823 * t930 + t858 * t936 * t1008 + t859 * t935 * t1007
-            + t860 * t934 * t1006 + t861 * t933 * t1005 + t862 * t932 * t1004
-            + t863 * t931 * t1003 + t864 * t930 * t1002,
-        t516 * t936 - s6_6 + t794 * t935 + t800 * t934 + t806 * t933 + t812 * t932
-            + t818 * t931 + t824 * t930 + t858 * t936 * t1020 + t859 * t935 * t1019
-            + t860 * t934 * t1018 + t861 * t933 * t1017 + t862 * t932 * t1016
-            + t863 * t931 * t1015 + t864 * t930 * t1014,
-        t434 * t936 - s6_7 + t795 * t935 + t801 * t934 + t807 * t933 + t813 * t932
-            + t819 * t931 + t858 * t936 * t1032 + t859 * t935 * t1031
-            + t860 * t934 * t1030 + t861 * t933 * t1029 + t862 * t932 * t1028
-            + t863 * t931 * t1027 + t864 * t930 * t1026,
-        t858 * t948 * t948 - p.q_weight[6] + t859 * t947 * t947 + t860 * t946 * t946
-            + t861 * t945 * t945 + t862 * t944 * t944 + t863 * t943 * t943
-            + t864 * t942 * t942,
-        t789 * t948 - s1_7 + t787 * t947 + t758 * t946 + t685 * t945 + t604 * t944
-            + t522 * t943 + t440 * t942 + t858 * t948 * t960 + t859 * t947 * t959
-            + t860 * t946 * t958 + t861 * t945 * t957 + t862 * t944 * t956
-            + t863 * t943 * t955 + t864 * t942 * t954,
-        t786 * t948 - s2_7 + t790 * t947 + t796 * t946 + t802 * t945 + t808 * t944
-            + t814 * t943 + t820 * t942 + t858 * t948 * t972 + t859 * t947 * t971
-            + t860 * t946 * t970 + t861 * t945 * t969 + t862 * t944 * t968
-            + t863 * t943 * t967 + t864 * t942 * t966,
-        t755 * t948 - s3_7 + t791 * t947 + t797 * t946 + t803 * t945 + t809 * t944
-            + t815 * t943 + t821 * t942 + t858 * t948 * t984 + t859 * t947 * t983
-            + t860 * t946 * t982 + t861 * t945 * t981 + t862 * t944 * t980
-            + t863 * t943 * t979 + t864 * t942 * t978,
-        t680 * t948 - s4_7 + t792 * t947 + t798 * t946 + t804 * t945 + t810 * t944
-            + t816 * t943 + t822 * t942 + t858 * t948 * t996 + t859 * t947 * t995
-            + t860 * t946 * t994 + t861 * t945 * t993 + t862 * t944 * t992
-            + t863 * t943 * t991 + t864 * t942 * t990,
-        t598 * t948 - s5_7 + t793 * t947 + t799 * t946 + t805 * t945 + t811 * t944
-            + t817 * t943 + t823 * t942 + t858 * t948 * t1008 + t859 * t947 * t1007
-            + t860 * t946 * t1006 + t861 * t945 * t1005 + t862 * t944 * t1004
-            + t863 * t943 * t1003 + t864 * t942 * t1002,
-        t516 * t948 - s6_7 + t794 * t947 + t800 * t946 + t806 * t945 + t812 * t944
-            + t818 * t943 + t824 * t942 + t858 * t948 * t1020 + t859 * t947 * t1019
-            + t860 * t946 * t1018 + t861 * t945 * t1017 + t862 * t944 * t1016
-            + t863 * t943 * t1015 + t864 * t942 * t1014,
-        t434 * t948 - s7_7 + t795 * t947 + t801 * t946 + t807 * t945 + t813 * t944
-            + t819 * t943 + t858 * t948 * t1032 + t859 * t947 * t1031
-            + t860 * t946 * t1030 + t861 * t945 * t1029 + t862 * t944 * t1028
-            + t863 * t943 * t1027 + t864 * t942 * t1026,
-        2.0 * t789 * t960 - 2.0 * s1_8 - p.q_weight[7] + 2.0 * t787 * t959
-            + 2.0 * t758 * t958 + 2.0 * t685 * t957 + 2.0 * t604 * t956
-            + 2.0 * t522 * t955 + 2.0 * t440 * t954 + t858 * t960 * t960
-            + t859 * t959 * t959 + t860 * t958 * t958 + t861 * t957 * t957
-            + t862 * t956 * t956 + t863 * t955 * t955 + t864 * t954 * t954,
-        t786 * t960 - s1_9 - s2_8 + t790 * t959 + t796 * t958 + t802 * t957 + t808 * t956
-            + t814 * t955 + t820 * t954 + t789 * t972 + t787 * t971 + t758 * t970
-            + t685 * t969 + t604 * t968 + t522 * t967 + t440 * t966 + t858 * t960 * t972
-            + t859 * t959 * t971 + t860 * t958 * t970 + t861 * t957 * t969
-            + t862 * t956 * t968 + t863 * t955 * t967 + t864 * t954 * t966,
-        t755 * t960 - s1_10 - s3_8 + t791 * t959 + t797 * t958 + t803 * t957
-            + t809 * t956 + t815 * t955 + t821 * t954 + t789 * t984 + t787 * t983
-            + t758 * t982 + t685 * t981 + t604 * t980 + t522 * t979 + t440 * t978
-            + t858 * t960 * t984 + t859 * t959 * t983 + t860 * t958 * t982
-            + t861 * t957 * t981 + t862 * t956 * t980 + t863 * t955 * t979
-            + t864 * t954 * t978,
-        t680 * t960 - s1_11 - s4_8 + t792 * t959 + t798 * t958 + t804 * t957
-            + t810 * t956 + t816 * t955 + t822 * t954 + t789 * t996 + t787 * t995
-            + t758 * t994 + t685 * t993 + t604 * t992 + t522 * t991 + t440 * t990
-            + t858 * t960 * t996 + t859 * t959 * t995 + t860 * t958 * t994
-            + t861 * t957 * t993 + t862 * t956 * t992 + t863 * t955 * t991
-            + t864 * t954 * t990,
-        t598 * t960 - s1_12 - s5_8 + t793 * t959 + t799 * t958 + t805 * t957
-            + t811 * t956 + t817 * t955 + t823 * t954 + t789 * t1008 + t787 * t1007
-            + t758 * t1006 + t685 * t1005 + t604 * t1004 + t522 * t1003 + t440 * t1002
-            + t858 * t960 * t1008 + t859 * t959 * t1007 + t860 * t958 * t1006
-            + t861 * t957 * t1005 + t862 * t956 * t1004 + t863 * t955 * t1003
-            + t864 * t954 * t1002,
-        t516 * t960 - s1_13 - s6_8 + t794 * t959 + t800 * t958 + t806 * t957
-            + t812 * t956 + t818 * t955 + t824 * t954 + t789 * t1020 + t787 * t1019
-            + t758 * t1018 + t685 * t1017 + t604 * t1016 + t522 * t1015 + t440 * t1014
-            + t858 * t960 * t1020 + t859 * t959 * t1019 + t860 * t958 * t1018
-            + t861 * t957 * t1017 + t862 * t956 * t1016 + t863 * t955 * t1015
-            + t864 * t954 * t1014,
-        t434 * t960 - s1_14 - s7_8 + t795 * t959 + t801 * t958 + t807 * t957
-            + t813 * t956 + t819 * t955 + t789 * t1032 + t787 * t1031 + t758 * t1030
-            + t685 * t1029 + t604 * t1028 + t522 * t1027 + t440 * t1026
-            + t858 * t960 * t1032 + t859 * t959 * t1031 + t860 * t958 * t1030
-            + t861 * t957 * t1029 + t862 * t956 * t1028 + t863 * t955 * t1027
-            + t864 * t954 * t1026,
-        2.0 * t786 * t972 - 2.0 * s2_9 - p.q_weight[8] + 2.0 * t790 * t971
-            + 2.0 * t796 * t970 + 2.0 * t802 * t969 + 2.0 * t808 * t968
-            + 2.0 * t814 * t967 + 2.0 * t820 * t966 + t858 * t972 * t972
-            + t859 * t971 * t971 + t860 * t970 * t970 + t861 * t969 * t969
-            + t862 * t968 * t968 + t863 * t967 * t967 + t864 * t966 * t966,
-        t755 * t972 - s2_10 - s3_9 + t791 * t971 + t797 * t970 + t803 * t969
-            + t809 * t968 + t815 * t967 + t821 * t966 + t786 * t984 + t790 * t983
-            + t796 * t982 + t802 * t981 + t808 * t980 + t814 * t979 + t820 * t978
-            + t858 * t972 * t984 + t859 * t971 * t983 + t860 * t970 * t982
-            + t861 * t969 * t981 + t862 * t968 * t980 + t863 * t967 * t979
-            + t864 * t966 * t978,
-        t680 * t972 - s2_11 - s4_9 + t792 * t971 + t798 * t970 + t804 * t969
-            + t810 * t968 + t816 * t967 + t822 * t966 + t786 * t996 + t790 * t995
-            + t796 * t994 + t802 * t993 + t808 * t992 + t814 * t991 + t820 * t990
-            + t858 * t972 * t996 + t859 * t971 * t995 + t860 * t970 * t994
-            + t861 * t969 * t993 + t862 * t968 * t992 + t863 * t967 * t991
-            + t864 * t966 * t990,
-        t598 * t972 - s2_12 - s5_9 + t793 * t971 + t799 * t970 + t805 * t969
-            + t811 * t968 + t817 * t967 + t823 * t966 + t786 * t1008 + t790 * t1007
-            + t796 * t1006 + t802 * t1005 + t808 * t1004 + t814 * t1003 + t820 * t1002
-            + t858 * t972 * t1008 + t859 * t971 * t1007 + t860 * t970 * t1006
-            + t861 * t969 * t1005 + t862 * t968 * t1004 + t863 * t967 * t1003
-            + t864 * t966 * t1002,
-        t516 * t972 - s2_13 - s6_9 + t794 * t971 + t800 * t970 + t806 * t969
-            + t812 * t968 + t818 * t967 + t824 * t966 + t786 * t1020 + t790 * t1019
-            + t796 * t1018 + t802 * t1017 + t808 * t1016 + t814 * t1015 + t820 * t1014
-            + t858 * t972 * t1020 + t859 * t971 * t1019 + t860 * t970 * t1018
-            + t861 * t969 * t1017 + t862 * t968 * t1016 + t863 * t967 * t1015
-            + t864 * t966 * t1014,
-        t434 * t972 - s2_14 - s7_9 + t795 * t971 + t801 * t970 + t807 * t969
-            + t813 * t968 + t819 * t967 + t786 * t1032 + t790 * t1031 + t796 * t1030
-            + t802 * t1029 + t808 * t1028 + t814 * t1027 + t820 * t1026
-            + t858 * t972 * t1032 + t859 * t971 * t1031 + t860 * t970 * t1030
-            + t861 * t969 * t1029 + t862 * t968 * t1028 + t863 * t967 * t1027
-            + t864 * t966 * t1026,
-        2.0 * t755 * t984 - 2.0 * s3_10 - p.q_weight[9] + 2.0 * t791 * t983
-            + 2.0 * t797 * t982 + 2.0 * t803 * t981 + 2.0 * t809 * t980
-            + 2.0 * t815 * t979 + 2.0 * t821 * t978 + t858 * t984 * t984
-            + t859 * t983 * t983 + t860 * t982 * t982 + t861 * t981 * t981
-            + t862 * t980 * t980 + t863 * t979 * t979 + t864 * t978 * t978,
-        t680 * t984 - s3_11 - s4_10 + t792 * t983 + t798 * t982 + t804 * t981
-            + t810 * t980 + t816 * t979 + t822 * t978 + t755 * t996 + t791 * t995
-            + t797 * t994 + t803 * t993 + t809 * t992 + t815 * t991 + t821 * t990
-            + t858 * t984 * t996 + t859 * t983 * t995 + t860 * t982 * t994
-            + t861 * t981 * t993 + t862 * t980 * t992 + t863 * t979 * t991
-            + t864 * t978 * t990,
-        t598 * t984 - s3_12 - s5_10 + t793 * t983 + t799 * t982 + t805 * t981
-            + t811 * t980 + t817 * t979 + t823 * t978 + t755 * t1008 + t791 * t1007
-            + t797 * t1006 + t803 * t1005 + t809 * t1004 + t815 * t1003 + t821 * t1002
-            + t858 * t984 * t1008 + t859 * t983 * t1007 + t860 * t982 * t1006
-            + t861 * t981 * t1005 + t862 * t980 * t1004 + t863 * t979 * t1003
-            + t864 * t978 * t1002,
-        t516 * t984 - s3_13 - s6_10 + t794 * t983 + t800 * t982 + t806 * t981
-            + t812 * t980 + t818 * t979 + t824 * t978 + t755 * t1020 + t791 * t1019
-            + t797 * t1018 + t803 * t1017 + t809 * t1016 + t815 * t1015 + t821 * t1014
-            + t858 * t984 * t1020 + t859 * t983 * t1019 + t860 * t982 * t1018
-            + t861 * t981 * t1017 + t862 * t980 * t1016 + t863 * t979 * t1015
-            + t864 * t978 * t1014,
-        t434 * t984 - s3_14 - s7_10 + t795 * t983 + t801 * t982 + t807 * t981
-            + t813 * t980 + t819 * t979 + t755 * t1032 + t791 * t1031 + t797 * t1030
-            + t803 * t1029 + t809 * t1028 + t815 * t1027 + t821 * t1026
-            + t858 * t984 * t1032 + t859 * t983 * t1031 + t860 * t982 * t1030
-            + t861 * t981 * t1029 + t862 * t980 * t1028 + t863 * t979 * t1027
-            + t864 * t978 * t1026,
-        2.0 * t680 * t996 - 2.0 * s4_11 - p.q_weight[10] + 2.0 * t792 * t995
-            + 2.0 * t798 * t994 + 2.0 * t804 * t993 + 2.0 * t810 * t992
-            + 2.0 * t816 * t991 + 2.0 * t822 * t990 + t858 * t996 * t996
-            + t859 * t995 * t995 + t860 * t994 * t994 + t861 * t993 * t993
-            + t862 * t992 * t992 + t863 * t991 * t991 + t864 * t990 * t990,
-        t598 * t996 - s4_12 - s5_11 + t793 * t995 + t799 * t994 + t805 * t993
-            + t811 * t992 + t817 * t991 + t823 * t990 + t680 * t1008 + t792 * t1007
-            + t798 * t1006 + t804 * t1005 + t810 * t1004 + t816 * t1003 + t822 * t1002
-            + t858 * t996 * t1008 + t859 * t995 * t1007 + t860 * t994 * t1006
-            + t861 * t993 * t1005 + t862 * t992 * t1004 + t863 * t991 * t1003
-            + t864 * t990 * t1002,
-        t516 * t996 - s4_13 - s6_11 + t794 * t995 + t800 * t994 + t806 * t993
-            + t812 * t992 + t818 * t991 + t824 * t990 + t680 * t1020 + t792 * t1019
-            + t798 * t1018 + t804 * t1017 + t810 * t1016 + t816 * t1015 + t822 * t1014
-            + t858 * t996 * t1020 + t859 * t995 * t1019 + t860 * t994 * t1018
-            + t861 * t993 * t1017 + t862 * t992 * t1016 + t863 * t991 * t1015
-            + t864 * t990 * t1014,
-        t434 * t996 - s4_14 - s7_11 + t795 * t995 + t801 * t994 + t807 * t993
-            + t813 * t992 + t819 * t991 + t680 * t1032 + t792 * t1031 + t798 * t1030
-            + t804 * t1029 + t810 * t1028 + t816 * t1027 + t822 * t1026
-            + t858 * t996 * t1032 + t859 * t995 * t1031 + t860 * t994 * t1030
-            + t861 * t993 * t1029 + t862 * t992 * t1028 + t863 * t991 * t1027
-            + t864 * t990 * t1026,
-        2.0 * t598 * t1008 - 2.0 * s5_12 - p.q_weight[11] + 2.0 * t793 * t1007
-            + 2.0 * t799 * t1006 + 2.0 * t805 * t1005 + 2.0 * t811 * t1004
-            + 2.0 * t817 * t1003 + 2.0 * t823 * t1002 + t858 * t1008 * t1008
-            + t859 * t1007 * t1007 + t860 * t1006 * t1006 + t861 * t1005 * t1005
-            + t862 * t1004 * t1004 + t863 * t1003 * t1003 + t864 * t1002 * t1002,
-        t516 * t1008 - s5_13 - s6_12 + t794 * t1007 + t800 * t1006 + t806 * t1005
-            + t812 * t1004 + t818 * t1003 + t824 * t1002 + t598 * t1020 + t793 * t1019
-            + t799 * t1018 + t805 * t1017 + t811 * t1016 + t817 * t1015 + t823 * t1014
-            + t858 * t1008 * t1020 + t859 * t1007 * t1019 + t860 * t1006 * t1018
-            + t861 * t1005 * t1017 + t862 * t1004 * t1016 + t863 * t1003 * t1015
-            + t864 * t1002 * t1014,
-        t434 * t1008 - s5_14 - s7_12 + t795 * t1007 + t801 * t1006 + t807 * t1005
-            + t813 * t1004 + t819 * t1003 + t598 * t1032 + t793 * t1031 + t799 * t1030
-            + t805 * t1029 + t811 * t1028 + t817 * t1027 + t823 * t1026
-            + t858 * t1008 * t1032 + t859 * t1007 * t1031 + t860 * t1006 * t1030
-            + t861 * t1005 * t1029 + t862 * t1004 * t1028 + t863 * t1003 * t1027
-            + t864 * t1002 * t1026,
-        2.0 * t516 * t1020 - 2.0 * s6_13 - p.q_weight[12] + 2.0 * t794 * t1019
-            + 2.0 * t800 * t1018 + 2.0 * t806 * t1017 + 2.0 * t812 * t1016
-            + 2.0 * t818 * t1015 + 2.0 * t824 * t1014 + t858 * t1020 * t1020
-            + t859 * t1019 * t1019 + t860 * t1018 * t1018 + t861 * t1017 * t1017
-            + t862 * t1016 * t1016 + t863 * t1015 * t1015 + t864 * t1014 * t1014,
-        t434 * t1020 - s6_14 - s7_13 + t795 * t1019 + t801 * t1018 + t807 * t1017
-            + t813 * t1016 + t819 * t1015 + t516 * t1032 + t794 * t1031 + t800 * t1030
-            + t806 * t1029 + t812 * t1028 + t818 * t1027 + t824 * t1026
-            + t858 * t1020 * t1032 + t859 * t1019 * t1031 + t860 * t1018 * t1030
-            + t861 * t1017 * t1029 + t862 * t1016 * t1028 + t863 * t1015 * t1027
-            + t864 * t1014 * t1026,
-        2.0 * t434 * t1032 - 2.0 * s7_14 - p.q_weight[13] + 2.0 * t795 * t1031
-            + 2.0 * t801 * t1030 + 2.0 * t807 * t1029 + 2.0 * t813 * t1028
-            + 2.0 * t819 * t1027 + t858 * t1032 * t1032 + t859 * t1031 * t1031
-            + t860 * t1030 * t1030 + t861 * t1029 * t1029 + t862 * t1028 * t1028
-            + t863 * t1027 * t1027 + t864 * t1026 * t1026,
+        fma(t864 * t870, t870, t345_f),
+        fma(t864 * t870, t882, fma(t863 * t871, t883, fma(t862 * t872, t884, t346_f))),
+        fma(t864 * t870, t894, fma(t863 * t871, t895, fma(t862 * t872, t896, t347_f))),
+        fma(t864 * t870, t906, fma(t863 * t871, t907, fma(t862 * t872, t908, t348_f))),
+        fma(t864 * t870, t918, fma(t863 * t871, t919, fma(t862 * t872, t920, t349_f))),
+        fma(t864 * t870, t930, fma(t863 * t871, t931, fma(t862 * t872, t932, t350_f))),
+        fma(t864 * t870, t942, fma(t863 * t871, t943, fma(t862 * t872, t944, t351_f))),
+        fma(t864 * t870, t954, fma(t863 * t871, t955, t355_f)),
+        fma(t864 * t870, t966, fma(t863 * t871, t967, t359_f)),
+        fma(t864 * t870, t978, fma(t863 * t871, t979, t363_f)),
+        fma(t864 * t870, t990, fma(t863 * t871, t991, t367_f)),
+        fma(t864 * t870, t1002, fma(t863 * t871, t1003, t371_f)),
+        fma(t864 * t870, t1014, fma(t863 * t871, t1015, t375_f)),
+        fma(t864 * t870, t1026, t379_f),
+        fma(t864 * t882, t882, t381_f),
+        fma(t864 * t882, t894, fma(t863 * t883, t895, fma(t862 * t884, t896, t382_f))),
+        fma(t864 * t882, t906, fma(t863 * t883, t907, fma(t862 * t884, t908, t383_f))),
+        fma(t864 * t882, t918, fma(t863 * t883, t919, fma(t862 * t884, t920, t384_f))),
+        fma(t864 * t882, t930, fma(t863 * t883, t931, fma(t862 * t884, t932, t385_f))),
+        fma(t864 * t882, t942, fma(t863 * t883, t943, fma(t862 * t884, t944, t386_f))),
+        fma(t864 * t882, t954, fma(t863 * t883, t955, t390_f)),
+        fma(t864 * t882, t966, fma(t863 * t883, t967, t394_f)),
+        fma(t864 * t882, t978, fma(t863 * t883, t979, t398_f)),
+        fma(t864 * t882, t990, fma(t863 * t883, t991, t402_f)),
+        fma(t864 * t882, t1002, fma(t863 * t883, t1003, t406_f)),
+        fma(t864 * t882, t1014, fma(t863 * t883, t1015, t410_f)),
+        fma(t864 * t882, t1026, t414_f),
+        fma(t864 * t894, t894, t416_f),
+        fma(t864 * t894, t906, fma(t863 * t895, t907, fma(t862 * t896, t908, t417_f))),
+        fma(t864 * t894, t918, fma(t863 * t895, t919, fma(t862 * t896, t920, t418_f))),
+        fma(t864 * t894, t930, fma(t863 * t895, t931, fma(t862 * t896, t932, t419_f))),
+        fma(t864 * t894, t942, fma(t863 * t895, t943, fma(t862 * t896, t944, t420_f))),
+        fma(t864 * t894, t954, fma(t863 * t895, t955, t424_f)),
+        fma(t864 * t894, t966, fma(t863 * t895, t967, t428_f)),
+        fma(t864 * t894, t978, fma(t863 * t895, t979, t432_f)),
+        fma(t864 * t894, t990, fma(t863 * t895, t991, t436_f)),
+        fma(t864 * t894, t1002, fma(t863 * t895, t1003, t440_f)),
+        fma(t864 * t894, t1014, fma(t863 * t895, t1015, t444_f)),
+        fma(t864 * t894, t1026, t448_f),
+        fma(t864 * t906, t906, t450_f),
+        fma(t864 * t906, t918, fma(t863 * t907, t919, fma(t862 * t908, t920, t451_f))),
+        fma(t864 * t906, t930, fma(t863 * t907, t931, fma(t862 * t908, t932, t452_f))),
+        fma(t864 * t906, t942, fma(t863 * t907, t943, fma(t862 * t908, t944, t453_f))),
+        fma(t864 * t906, t954, fma(t863 * t907, t955, t457_f)),
+        fma(t864 * t906, t966, fma(t863 * t907, t967, t461_f)),
+        fma(t864 * t906, t978, fma(t863 * t907, t979, t465_f)),
+        fma(t864 * t906, t990, fma(t863 * t907, t991, t469_f)),
+        fma(t864 * t906, t1002, fma(t863 * t907, t1003, t473_f)),
+        fma(t864 * t906, t1014, fma(t863 * t907, t1015, t477_f)),
+        fma(t864 * t906, t1026, t481_f),
+        fma(t864 * t918, t918, t483_f),
+        fma(t864 * t918, t930, fma(t863 * t919, t931, fma(t862 * t920, t932, t484_f))),
+        fma(t864 * t918, t942, fma(t863 * t919, t943, fma(t862 * t920, t944, t485_f))),
+        fma(t864 * t918, t954, fma(t863 * t919, t955, t489_f)),
+        fma(t864 * t918, t966, fma(t863 * t919, t967, t493_f)),
+        fma(t864 * t918, t978, fma(t863 * t919, t979, t497_f)),
+        fma(t864 * t918, t990, fma(t863 * t919, t991, t501_f)),
+        fma(t864 * t918, t1002, fma(t863 * t919, t1003, t505_f)),
+        fma(t864 * t918, t1014, fma(t863 * t919, t1015, t509_f)),
+        fma(t864 * t918, t1026, t513_f),
+        fma(t864 * t930, t930, t515_f),
+        fma(t864 * t930, t942, fma(t863 * t931, t943, fma(t862 * t932, t944, t516_f))),
+        fma(t864 * t930, t954, fma(t863 * t931, t955, t520_f)),
+        fma(t864 * t930, t966, fma(t863 * t931, t967, t524_f)),
+        fma(t864 * t930, t978, fma(t863 * t931, t979, t528_f)),
+        fma(t864 * t930, t990, fma(t863 * t931, t991, t532_f)),
+        fma(t864 * t930, t1002, fma(t863 * t931, t1003, t536_f)),
+        fma(t864 * t930, t1014, fma(t863 * t931, t1015, t540_f)),
+        fma(t864 * t930, t1026, t544_f),
+        fma(t864 * t942, t942, t546_f),
+        fma(t864 * t942, t954, fma(t863 * t943, t955, t550_f)),
+        fma(t864 * t942, t966, fma(t863 * t943, t967, t554_f)),
+        fma(t864 * t942, t978, fma(t863 * t943, t979, t558_f)),
+        fma(t864 * t942, t990, fma(t863 * t943, t991, t562_f)),
+        fma(t864 * t942, t1002, fma(t863 * t943, t1003, t566_f)),
+        fma(t864 * t942, t1014, fma(t863 * t943, t1015, t570_f)),
+        fma(t864 * t942, t1026, t574_f),
+        fma(t864 * t954, t954, fma(t863 * t955, t955, t578_f)),
+        fma(t864 * t954, t966, fma(t863 * t955, t967, fma(t862 * t956, t968, t584_f))),
+        fma(t864 * t954, t978, fma(t863 * t955, t979, fma(t862 * t956, t980, t590_f))),
+        fma(t864 * t954, t990, fma(t863 * t955, t991, fma(t862 * t956, t992, t596_f))),
+        fma(
+            t864 * t954,
+            t1002,
+            fma(t863 * t955, t1003, fma(t862 * t956, t1004, t602_f)),
+        ),
+        fma(
+            t864 * t954,
+            t1014,
+            fma(t863 * t955, t1015, fma(t862 * t956, t1016, t608_f)),
+        ),
+        fma(t864 * t954, t1026, fma(t863 * t955, t1027, t614_f)),
+        fma(t864 * t966, t966, fma(t863 * t967, t967, t618_f)),
+        fma(t864 * t966, t978, fma(t863 * t967, t979, fma(t862 * t968, t980, t624_f))),
+        fma(t864 * t966, t990, fma(t863 * t967, t991, fma(t862 * t968, t992, t630_f))),
+        fma(
+            t864 * t966,
+            t1002,
+            fma(t863 * t967, t1003, fma(t862 * t968, t1004, t636_f)),
+        ),
+        fma(
+            t864 * t966,
+            t1014,
+            fma(t863 * t967, t1015, fma(t862 * t968, t1016, t642_f)),
+        ),
+        fma(t864 * t966, t1026, fma(t863 * t967, t1027, t648_f)),
+        fma(t864 * t978, t978, fma(t863 * t979, t979, t652_f)),
+        fma(t864 * t978, t990, fma(t863 * t979, t991, fma(t862 * t980, t992, t658_f))),
+        fma(
+            t864 * t978,
+            t1002,
+            fma(t863 * t979, t1003, fma(t862 * t980, t1004, t664_f)),
+        ),
+        fma(
+            t864 * t978,
+            t1014,
+            fma(t863 * t979, t1015, fma(t862 * t980, t1016, t670_f)),
+        ),
+        fma(t864 * t978, t1026, fma(t863 * t979, t1027, t676_f)),
+        fma(t864 * t990, t990, fma(t863 * t991, t991, t680_f)),
+        fma(
+            t864 * t990,
+            t1002,
+            fma(t863 * t991, t1003, fma(t862 * t992, t1004, t686_f)),
+        ),
+        fma(
+            t864 * t990,
+            t1014,
+            fma(t863 * t991, t1015, fma(t862 * t992, t1016, t692_f)),
+        ),
+        fma(t864 * t990, t1026, fma(t863 * t991, t1027, t698_f)),
+        fma(t864 * t1002, t1002, fma(t863 * t1003, t1003, t702_f)),
+        fma(
+            t864 * t1002,
+            t1014,
+            fma(t863 * t1003, t1015, fma(t862 * t1004, t1016, t708_f)),
+        ),
+        fma(t864 * t1002, t1026, fma(t863 * t1003, t1027, t714_f)),
+        fma(t864 * t1014, t1014, fma(t863 * t1015, t1015, t718_f)),
+        fma(t864 * t1014, t1026, fma(t863 * t1015, t1027, t724_f)),
+        fma(t864 * t1026, t1026, t728_f),
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -7781,376 +10212,535 @@ pub fn control(
     let t21 = -t2 * t17;
     let t22 = -t2;
     let t23 = -t1;
-    let t24 = t3 * t18 + t4 * t16;
-    let t25 = t3 * t16 - t4 * t18;
+    let t24 = fma(t4, t16, t3 * t18);
+    let t25 = fma(-t4, t18, t3 * t16);
     let t26 = -t19;
     let t27 = p.o3y * t19;
-    let t28 = t3 * t20 + t4 * t15;
-    let t29 = t3 * t15 - t4 * t20;
+    let t28 = fma(t4, t15, t3 * t20);
+    let t29 = fma(-t4, t20, t3 * t15);
     let t30 = -t21;
     let t31 = p.o3y * t21;
     let t32 = t3 * t22;
     let t33 = -t4 * t22;
     let t34 = -t23;
-    let t35 = p.o1z + p.o3y * t23;
-    let t36 = t5 * t24 + t6 * t26;
-    let t37 = t5 * t26 - t6 * t24;
+    let t35 = fma(p.o3y, t23, p.o1z);
+    let t36 = fma(t6, t26, t5 * t24);
+    let t37 = fma(-t6, t24, t5 * t26);
     let t38 = -t25;
-    let t39 = t27 + p.o4x * t24;
-    let t40 = t5 * t28 + t6 * t30;
-    let t41 = t5 * t30 - t6 * t28;
+    let t39 = fma(p.o4x, t24, t27);
+    let t40 = fma(t6, t30, t5 * t28);
+    let t41 = fma(-t6, t28, t5 * t30);
     let t42 = -t29;
-    let t43 = t31 + p.o4x * t28;
-    let t44 = t5 * t32 + t6 * t34;
-    let t45 = t5 * t34 - t6 * t32;
+    let t43 = fma(p.o4x, t28, t31);
+    let t44 = fma(t6, t34, t5 * t32);
+    let t45 = fma(-t6, t32, t5 * t34);
     let t46 = -t33;
-    let t47 = t35 + p.o4x * t32;
-    let t48 = t7 * t36 - t8 * t38;
-    let t49 = -t8 * t36 - t7 * t38;
-    let t50 = t39 + p.o5x * t36 + p.o5y * t37;
-    let t51 = t7 * t40 - t8 * t42;
-    let t52 = -t8 * t40 - t7 * t42;
-    let t53 = t43 + p.o5x * t40 + p.o5y * t41;
-    let t54 = t7 * t44 - t8 * t46;
-    let t55 = -t8 * t44 - t7 * t46;
-    let t56 = t47 + p.o5x * t44 + p.o5y * t45;
-    let t57 = t9 * t48 + t10 * t37;
-    let t58 = t9 * t37 - t10 * t48;
+    let t47 = fma(p.o4x, t32, t35);
+    let t48 = fma(-t8, t38, t7 * t36);
+    let t49 = fma(-t7, t38, -t8 * t36);
+    let t50 = fma(p.o5y, t37, fma(p.o5x, t36, t39));
+    let t51 = fma(-t8, t42, t7 * t40);
+    let t52 = fma(-t7, t42, -t8 * t40);
+    let t53 = fma(p.o5y, t41, fma(p.o5x, t40, t43));
+    let t54 = fma(-t8, t46, t7 * t44);
+    let t55 = fma(-t7, t46, -t8 * t44);
+    let t56 = fma(p.o5y, t45, fma(p.o5x, t44, t47));
+    let t57 = fma(t10, t37, t9 * t48);
+    let t58 = fma(-t10, t48, t9 * t37);
     let t59 = -t49;
-    let t60 = t9 * t51 + t10 * t41;
-    let t61 = t9 * t41 - t10 * t51;
+    let t60 = fma(t10, t41, t9 * t51);
+    let t61 = fma(-t10, t51, t9 * t41);
     let t62 = -t52;
-    let t63 = t9 * t54 + t10 * t45;
-    let t64 = t9 * t45 - t10 * t54;
+    let t63 = fma(t10, t45, t9 * t54);
+    let t64 = fma(-t10, t54, t9 * t45);
     let t65 = -t55;
-    let t66 = t11 * t57 + t12 * t59;
-    let t67 = t11 * t59 - t12 * t57;
+    let t66 = fma(t12, t59, t11 * t57);
+    let t67 = fma(-t12, t57, t11 * t59);
     let t68 = -t58;
-    let t69 = t50 + p.o7x * t57;
-    let t70 = t11 * t60 + t12 * t62;
-    let t71 = t11 * t62 - t12 * t60;
+    let t69 = fma(p.o7x, t57, t50);
+    let t70 = fma(t12, t62, t11 * t60);
+    let t71 = fma(-t12, t60, t11 * t62);
     let t72 = -t61;
-    let t73 = t53 + p.o7x * t60;
-    let t74 = t11 * t63 + t12 * t65;
-    let t75 = t11 * t65 - t12 * t63;
+    let t73 = fma(p.o7x, t60, t53);
+    let t74 = fma(t12, t65, t11 * t63);
+    let t75 = fma(-t12, t63, t11 * t65);
     let t76 = -t64;
-    let t77 = t56 + p.o7x * t63;
+    let t77 = fma(p.o7x, t63, t56);
     let t78 = p.c7x * t12;
     let t79 = p.c7y * t11;
     let t80 = -t78 - t79;
     let t81 = p.m5 * p.c5y;
     let t82 = p.m6 * p.c6z;
-    let t83 = p.m7 * t80 + t81 - t82;
+    let t83 = fma(p.m7, t80, t81) - t82;
     let t84 = p.m6 * p.c6y;
     let t85 = p.m7 * p.c7z;
     let t86 = t84 - t85;
     let t87 = p.m6 * p.c6x;
-    let t88 = p.m7 * (t14 - p.o7x - t13) - t87;
+    let t88 = fma(p.m7, t14 - p.o7x - t13, -t87);
     let t89 = t78 + t79;
     let t90 = -p.m5 - p.m6 - p.m7;
     let t91 = t85 - t84;
     let t92 = p.m5 * p.c5z;
     let t93 = p.m4 * p.c4y;
-    let t94 = t82 - t81 + p.m7 * t89;
+    let t94 = fma(p.m7, t89, t82 - t81);
     let t95 = p.m4 * p.c4x;
-    let t96 = t87 + p.m7 * (p.o7x + t13 - t14);
+    let t96 = fma(p.m7, p.o7x + t13 - t14, t87);
     let t97 = p.m5 + p.m6 + p.m7;
     let t98 = t14 - t13;
     let t99 = p.m3 * p.c3x;
-    let t100 = p.c1x * t15 + p.c1y * t16;
-    let t101 = p.c1x * t17 + p.c1y * t15;
+    let t100 = fma(p.c1y, t16, p.c1x * t15);
+    let t101 = fma(p.c1y, t15, p.c1x * t17);
     let t102 = p.o1z + p.c1z;
     let t103 = -p.o1z * t15;
     let t104 = p.o1z * t16;
-    let t105 = p.c2x * t18 + p.c2y * t19 + p.c2z * t16;
-    let t106 = p.c2x * t20 + p.c2y * t21 + p.c2z * t15;
-    let t107 = p.o1z + p.c2x * t22 + p.c2y * t23;
-    let t108 = p.i2xx * t18 + p.i2xy * t19 + p.i2xz * t16;
-    let t109 = p.i2xy * t18 + p.i2yy * t19 + p.i2yz * t16;
-    let t110 = p.i2xz * t18 + p.i2yz * t19 + p.i2zz * t16;
-    let t111 = p.i2xx * t20 + p.i2xy * t21 + p.i2xz * t15;
-    let t112 = p.i2xy * t20 + p.i2yy * t21 + p.i2yz * t15;
+    let t105 = fma(p.c2z, t16, fma(p.c2y, t19, p.c2x * t18));
+    let t106 = fma(p.c2z, t15, fma(p.c2y, t21, p.c2x * t20));
+    let t107 = fma(p.c2y, t23, fma(p.c2x, t22, p.o1z));
+    let t108 = fma(p.i2xz, t16, fma(p.i2xy, t19, p.i2xx * t18));
+    let t109 = fma(p.i2yz, t16, fma(p.i2yy, t19, p.i2xy * t18));
+    let t110 = fma(p.i2zz, t16, fma(p.i2yz, t19, p.i2xz * t18));
+    let t111 = fma(p.i2xz, t15, fma(p.i2xy, t21, p.i2xx * t20));
+    let t112 = fma(p.i2yz, t15, fma(p.i2yy, t21, p.i2xy * t20));
     let t113 = p.m2 * t105;
     let t114 = p.m2 * t106;
     let t115 = p.m2 * t107;
-    let t116 = p.m2 * (t105 * t105 + t106 * t106 + t107 * t107);
-    let t117 = t31 * t34 - t30 * t35;
-    let t118 = t26 * t35 - t27 * t34;
-    let t119 = t27 * t30 - t26 * t31;
-    let t120 = t27 + p.c3x * t24 + p.c3y * t25 + p.c3z * t26;
-    let t121 = t31 + p.c3x * t28 + p.c3y * t29 + p.c3z * t30;
-    let t122 = t35 + p.c3x * t32 + p.c3y * t33 + p.c3z * t34;
-    let t123 = p.i3xx * t24 + p.i3xy * t25 + p.i3xz * t26;
-    let t124 = p.i3xy * t24 + p.i3yy * t25 + p.i3yz * t26;
-    let t125 = p.i3xz * t24 + p.i3yz * t25 + p.i3zz * t26;
-    let t126 = p.i3xx * t28 + p.i3xy * t29 + p.i3xz * t30;
-    let t127 = p.i3xy * t28 + p.i3yy * t29 + p.i3yz * t30;
-    let t128 = p.i3xz * t28 + p.i3yz * t29 + p.i3zz * t30;
+    let t116 = p.m2 * fma(t107, t107, fma(t106, t106, t105 * t105));
+    let t117 = fma(-t30, t35, t31 * t34);
+    let t118 = fma(-t27, t34, t26 * t35);
+    let t119 = fma(-t26, t31, t27 * t30);
+    let t120 = fma(p.c3z, t26, fma(p.c3y, t25, fma(p.c3x, t24, t27)));
+    let t121 = fma(p.c3z, t30, fma(p.c3y, t29, fma(p.c3x, t28, t31)));
+    let t122 = fma(p.c3z, t34, fma(p.c3y, t33, fma(p.c3x, t32, t35)));
+    let t123 = fma(p.i3xz, t26, fma(p.i3xy, t25, p.i3xx * t24));
+    let t124 = fma(p.i3yz, t26, fma(p.i3yy, t25, p.i3xy * t24));
+    let t125 = fma(p.i3zz, t26, fma(p.i3yz, t25, p.i3xz * t24));
+    let t126 = fma(p.i3xz, t30, fma(p.i3xy, t29, p.i3xx * t28));
+    let t127 = fma(p.i3yz, t30, fma(p.i3yy, t29, p.i3xy * t28));
+    let t128 = fma(p.i3zz, t30, fma(p.i3yz, t29, p.i3xz * t28));
     let t129 = p.m3 * t120;
     let t130 = p.m3 * t121;
     let t131 = p.m3 * t122;
-    let t132 = p.m3 * (t120 * t120 + t121 * t121 + t122 * t122);
-    let t133 = t43 * t46 - t42 * t47;
-    let t134 = t38 * t47 - t39 * t46;
-    let t135 = t39 * t42 - t38 * t43;
-    let t136 = t39 + p.c4x * t36 + p.c4y * t37 + p.c4z * t38;
-    let t137 = t43 + p.c4x * t40 + p.c4y * t41 + p.c4z * t42;
-    let t138 = t47 + p.c4x * t44 + p.c4y * t45 + p.c4z * t46;
-    let t139 = p.i4xx * t36 + p.i4xy * t37 + p.i4xz * t38;
-    let t140 = p.i4xy * t36 + p.i4yy * t37 + p.i4yz * t38;
-    let t141 = p.i4xz * t36 + p.i4yz * t37 + p.i4zz * t38;
-    let t142 = p.i4xx * t40 + p.i4xy * t41 + p.i4xz * t42;
-    let t143 = p.i4xy * t40 + p.i4yy * t41 + p.i4yz * t42;
-    let t144 = p.i4xz * t40 + p.i4yz * t41 + p.i4zz * t42;
+    let t132 = p.m3 * fma(t122, t122, fma(t121, t121, t120 * t120));
+    let t133 = fma(-t42, t47, t43 * t46);
+    let t134 = fma(-t39, t46, t38 * t47);
+    let t135 = fma(-t38, t43, t39 * t42);
+    let t136 = fma(p.c4z, t38, fma(p.c4y, t37, fma(p.c4x, t36, t39)));
+    let t137 = fma(p.c4z, t42, fma(p.c4y, t41, fma(p.c4x, t40, t43)));
+    let t138 = fma(p.c4z, t46, fma(p.c4y, t45, fma(p.c4x, t44, t47)));
+    let t139 = fma(p.i4xz, t38, fma(p.i4xy, t37, p.i4xx * t36));
+    let t140 = fma(p.i4yz, t38, fma(p.i4yy, t37, p.i4xy * t36));
+    let t141 = fma(p.i4zz, t38, fma(p.i4yz, t37, p.i4xz * t36));
+    let t142 = fma(p.i4xz, t42, fma(p.i4xy, t41, p.i4xx * t40));
+    let t143 = fma(p.i4yz, t42, fma(p.i4yy, t41, p.i4xy * t40));
+    let t144 = fma(p.i4zz, t42, fma(p.i4yz, t41, p.i4xz * t40));
     let t145 = p.m4 * t136;
     let t146 = p.m4 * t137;
     let t147 = p.m4 * t138;
-    let t148 = p.m4 * (t136 * t136 + t137 * t137 + t138 * t138);
-    let t149 = t45 * t53 - t41 * t56;
-    let t150 = t37 * t56 - t45 * t50;
-    let t151 = t41 * t50 - t37 * t53;
-    let t152 = t50 + p.c5x * t48 + p.c5y * t49 + p.c5z * t37;
-    let t153 = t53 + p.c5x * t51 + p.c5y * t52 + p.c5z * t41;
-    let t154 = t56 + p.c5x * t54 + p.c5y * t55 + p.c5z * t45;
-    let t155 = p.i5xx * t48 + p.i5xy * t49 + p.i5xz * t37;
-    let t156 = p.i5xy * t48 + p.i5yy * t49 + p.i5yz * t37;
-    let t157 = p.i5xz * t48 + p.i5yz * t49 + p.i5zz * t37;
-    let t158 = p.i5xx * t51 + p.i5xy * t52 + p.i5xz * t41;
-    let t159 = p.i5xy * t51 + p.i5yy * t52 + p.i5yz * t41;
-    let t160 = p.i5xz * t51 + p.i5yz * t52 + p.i5zz * t41;
+    let t148 = p.m4 * fma(t138, t138, fma(t137, t137, t136 * t136));
+    let t149 = fma(-t41, t56, t45 * t53);
+    let t150 = fma(-t45, t50, t37 * t56);
+    let t151 = fma(-t37, t53, t41 * t50);
+    let t152 = fma(p.c5z, t37, fma(p.c5y, t49, fma(p.c5x, t48, t50)));
+    let t153 = fma(p.c5z, t41, fma(p.c5y, t52, fma(p.c5x, t51, t53)));
+    let t154 = fma(p.c5z, t45, fma(p.c5y, t55, fma(p.c5x, t54, t56)));
+    let t155 = fma(p.i5xz, t37, fma(p.i5xy, t49, p.i5xx * t48));
+    let t156 = fma(p.i5yz, t37, fma(p.i5yy, t49, p.i5xy * t48));
+    let t157 = fma(p.i5zz, t37, fma(p.i5yz, t49, p.i5xz * t48));
+    let t158 = fma(p.i5xz, t41, fma(p.i5xy, t52, p.i5xx * t51));
+    let t159 = fma(p.i5yz, t41, fma(p.i5yy, t52, p.i5xy * t51));
+    let t160 = fma(p.i5zz, t41, fma(p.i5yz, t52, p.i5xz * t51));
     let t161 = p.m5 * t152;
     let t162 = p.m5 * t153;
     let t163 = p.m5 * t154;
-    let t164 = p.m5 * (t152 * t152 + t153 * t153 + t154 * t154);
-    let t165 = t53 * t65 - t56 * t62;
-    let t166 = t56 * t59 - t50 * t65;
-    let t167 = t50 * t62 - t53 * t59;
-    let t168 = t50 + p.c6x * t57 + p.c6y * t58 + p.c6z * t59;
-    let t169 = t53 + p.c6x * t60 + p.c6y * t61 + p.c6z * t62;
-    let t170 = t56 + p.c6x * t63 + p.c6y * t64 + p.c6z * t65;
-    let t171 = p.i6xx * t57 + p.i6xy * t58 + p.i6xz * t59;
-    let t172 = p.i6xy * t57 + p.i6yy * t58 + p.i6yz * t59;
-    let t173 = p.i6xz * t57 + p.i6yz * t58 + p.i6zz * t59;
-    let t174 = p.i6xx * t60 + p.i6xy * t61 + p.i6xz * t62;
-    let t175 = p.i6xy * t60 + p.i6yy * t61 + p.i6yz * t62;
-    let t176 = p.i6xz * t60 + p.i6yz * t61 + p.i6zz * t62;
+    let t164 = p.m5 * fma(t154, t154, fma(t153, t153, t152 * t152));
+    let t165 = fma(-t56, t62, t53 * t65);
+    let t166 = fma(-t50, t65, t56 * t59);
+    let t167 = fma(-t53, t59, t50 * t62);
+    let t168 = fma(p.c6z, t59, fma(p.c6y, t58, fma(p.c6x, t57, t50)));
+    let t169 = fma(p.c6z, t62, fma(p.c6y, t61, fma(p.c6x, t60, t53)));
+    let t170 = fma(p.c6z, t65, fma(p.c6y, t64, fma(p.c6x, t63, t56)));
+    let t171 = fma(p.i6xz, t59, fma(p.i6xy, t58, p.i6xx * t57));
+    let t172 = fma(p.i6yz, t59, fma(p.i6yy, t58, p.i6xy * t57));
+    let t173 = fma(p.i6zz, t59, fma(p.i6yz, t58, p.i6xz * t57));
+    let t174 = fma(p.i6xz, t62, fma(p.i6xy, t61, p.i6xx * t60));
+    let t175 = fma(p.i6yz, t62, fma(p.i6yy, t61, p.i6xy * t60));
+    let t176 = fma(p.i6zz, t62, fma(p.i6yz, t61, p.i6xz * t60));
     let t177 = p.m6 * t168;
     let t178 = p.m6 * t169;
     let t179 = p.m6 * t170;
-    let t180 = p.m6 * (t168 * t168 + t169 * t169 + t170 * t170);
-    let t181 = t73 * t76 - t72 * t77;
-    let t182 = t68 * t77 - t69 * t76;
-    let t183 = t69 * t72 - t68 * t73;
-    let t184 = t69 + p.c7x * t66 + p.c7y * t67 + p.c7z * t68;
-    let t185 = t73 + p.c7x * t70 + p.c7y * t71 + p.c7z * t72;
-    let t186 = t77 + p.c7x * t74 + p.c7y * t75 + p.c7z * t76;
-    let t187 = p.i7xx * t66 + p.i7xy * t67 + p.i7xz * t68;
-    let t188 = p.i7xy * t66 + p.i7yy * t67 + p.i7yz * t68;
-    let t189 = p.i7xz * t66 + p.i7yz * t67 + p.i7zz * t68;
-    let t190 = p.i7xx * t70 + p.i7xy * t71 + p.i7xz * t72;
-    let t191 = p.i7xy * t70 + p.i7yy * t71 + p.i7yz * t72;
-    let t192 = p.i7xz * t70 + p.i7yz * t71 + p.i7zz * t72;
+    let t180 = p.m6 * fma(t170, t170, fma(t169, t169, t168 * t168));
+    let t181 = fma(-t72, t77, t73 * t76);
+    let t182 = fma(-t69, t76, t68 * t77);
+    let t183 = fma(-t68, t73, t69 * t72);
+    let t184 = fma(p.c7z, t68, fma(p.c7y, t67, fma(p.c7x, t66, t69)));
+    let t185 = fma(p.c7z, t72, fma(p.c7y, t71, fma(p.c7x, t70, t73)));
+    let t186 = fma(p.c7z, t76, fma(p.c7y, t75, fma(p.c7x, t74, t77)));
+    let t187 = fma(p.i7xz, t68, fma(p.i7xy, t67, p.i7xx * t66));
+    let t188 = fma(p.i7yz, t68, fma(p.i7yy, t67, p.i7xy * t66));
+    let t189 = fma(p.i7zz, t68, fma(p.i7yz, t67, p.i7xz * t66));
+    let t190 = fma(p.i7xz, t72, fma(p.i7xy, t71, p.i7xx * t70));
+    let t191 = fma(p.i7yz, t72, fma(p.i7yy, t71, p.i7xy * t70));
+    let t192 = fma(p.i7zz, t72, fma(p.i7yz, t71, p.i7xz * t70));
     let t193 = p.m7 * t184;
     let t194 = p.m7 * t185;
     let t195 = p.m7 * t186;
-    let t196 = p.m7 * (t184 * t184 + t185 * t185 + t186 * t186);
-    let t197 = (t66 * t187 + t67 * t188 + t68 * t189) - t184 * t193 + t196;
-    let t198 = (t70 * t187 + t71 * t188 + t72 * t189) - t185 * t193;
-    let t199 = (t74 * t187 + t75 * t188 + t76 * t189) - t186 * t193;
-    let t200 = (t70 * t190 + t71 * t191 + t72 * t192) + t196 - t185 * t194;
-    let t201 = (t74 * t190 + t75 * t191 + t76 * t192) - t186 * t194;
-    let t202 = (t74 * (p.i7xx * t74 + p.i7xy * t75 + p.i7xz * t76)
-        + t75 * (p.i7xy * t74 + p.i7yy * t75 + p.i7yz * t76)
-        + t76 * (p.i7xz * t74 + p.i7yz * t75 + p.i7zz * t76)) + t196 - t186 * t195;
-    let t203 = t68 * t197 + t72 * t198 + t76 * t199 + t183 * t194 - t182 * t195;
-    let t204 = t68 * t198 + t72 * t200 + t76 * t201 + t181 * t195 - t183 * t193;
-    let t205 = t68 * t199 + t72 * t201 + t76 * t202 + t182 * t193 - t181 * t194;
-    let t206 = p.m7 * t181 - t76 * t194 + t72 * t195;
-    let t207 = p.m7 * t182 - t68 * t195 + t76 * t193;
-    let t208 = p.m7 * t183 - t72 * t193 + t68 * t194;
+    let t196 = p.m7 * fma(t186, t186, fma(t185, t185, t184 * t184));
+    let t197 = fma(-t184, t193, fma(t68, t189, fma(t67, t188, t66 * t187))) + t196;
+    let t198 = fma(-t185, t193, fma(t72, t189, fma(t71, t188, t70 * t187)));
+    let t199 = fma(-t186, t193, fma(t76, t189, fma(t75, t188, t74 * t187)));
+    let t200 = fma(-t185, t194, fma(t72, t192, fma(t71, t191, t70 * t190)) + t196);
+    let t201 = fma(-t186, t194, fma(t76, t192, fma(t75, t191, t74 * t190)));
+    let t202 = fma(
+        -t186,
+        t195,
+        fma(
+            t76,
+            fma(p.i7zz, t76, fma(p.i7yz, t75, p.i7xz * t74)),
+            fma(
+                t75,
+                fma(p.i7yz, t76, fma(p.i7yy, t75, p.i7xy * t74)),
+                t74 * fma(p.i7xz, t76, fma(p.i7xy, t75, p.i7xx * t74)),
+            ),
+        ) + t196,
+    );
+    let t0_f = fma(t183, t194, fma(t76, t199, fma(t72, t198, t68 * t197)));
+    let t203 = fma(-t182, t195, t0_f);
+    let t1_f = fma(t181, t195, fma(t76, t201, fma(t72, t200, t68 * t198)));
+    let t204 = fma(-t183, t193, t1_f);
+    let t2_f = fma(t182, t193, fma(t76, t202, fma(t72, t201, t68 * t199)));
+    let t205 = fma(-t181, t194, t2_f);
+    let t206 = fma(t72, t195, fma(-t76, t194, p.m7 * t181));
+    let t207 = fma(t76, t193, fma(-t68, t195, p.m7 * t182));
+    let t208 = fma(t68, t194, fma(-t72, t193, p.m7 * t183));
     let t209 = p.m6 + p.m7;
     let t210 = t177 + t193;
     let t211 = t178 + t194;
     let t212 = t179 + t195;
-    let t213 = ((t57 * t171 + t58 * t172 + t59 * t173) - t168 * t177 + t180) + t197;
-    let t214 = ((t60 * t171 + t61 * t172 + t62 * t173) - t169 * t177) + t198;
-    let t215 = ((t63 * t171 + t64 * t172 + t65 * t173) - t170 * t177) + t199;
-    let t216 = ((t60 * t174 + t61 * t175 + t62 * t176) + t180 - t169 * t178) + t200;
-    let t217 = ((t63 * t174 + t64 * t175 + t65 * t176) - t170 * t178) + t201;
-    let t218 = ((t63 * (p.i6xx * t63 + p.i6xy * t64 + p.i6xz * t65)
-        + t64 * (p.i6xy * t63 + p.i6yy * t64 + p.i6yz * t65)
-        + t65 * (p.i6xz * t63 + p.i6yz * t64 + p.i6zz * t65)) + t180 - t170 * t179)
-        + t202;
-    let t219 = t59 * t213 + t62 * t214 + t65 * t215 + t167 * t211 - t166 * t212;
-    let t220 = t59 * t214 + t62 * t216 + t65 * t217 + t165 * t212 - t167 * t210;
-    let t221 = t59 * t215 + t62 * t217 + t65 * t218 + t166 * t210 - t165 * t211;
-    let t222 = t165 * t209 - t65 * t211 + t62 * t212;
-    let t223 = t166 * t209 - t59 * t212 + t65 * t210;
-    let t224 = t167 * t209 - t62 * t210 + t59 * t211;
+    let t213 = fma(-t168, t177, fma(t59, t173, fma(t58, t172, t57 * t171))) + t180
+        + t197;
+    let t214 = fma(-t169, t177, fma(t62, t173, fma(t61, t172, t60 * t171))) + t198;
+    let t215 = fma(-t170, t177, fma(t65, t173, fma(t64, t172, t63 * t171))) + t199;
+    let t216 = fma(-t169, t178, fma(t62, t176, fma(t61, t175, t60 * t174)) + t180)
+        + t200;
+    let t217 = fma(-t170, t178, fma(t65, t176, fma(t64, t175, t63 * t174))) + t201;
+    let t218 = fma(
+        -t170,
+        t179,
+        fma(
+            t65,
+            fma(p.i6zz, t65, fma(p.i6yz, t64, p.i6xz * t63)),
+            fma(
+                t64,
+                fma(p.i6yz, t65, fma(p.i6yy, t64, p.i6xy * t63)),
+                t63 * fma(p.i6xz, t65, fma(p.i6xy, t64, p.i6xx * t63)),
+            ),
+        ) + t180,
+    ) + t202;
+    let t3_f = fma(t167, t211, fma(t65, t215, fma(t62, t214, t59 * t213)));
+    let t219 = fma(-t166, t212, t3_f);
+    let t4_f = fma(t165, t212, fma(t65, t217, fma(t62, t216, t59 * t214)));
+    let t220 = fma(-t167, t210, t4_f);
+    let t5_f = fma(t166, t210, fma(t65, t218, fma(t62, t217, t59 * t215)));
+    let t221 = fma(-t165, t211, t5_f);
+    let t222 = fma(t62, t212, fma(-t65, t211, t165 * t209));
+    let t223 = fma(t65, t210, fma(-t59, t212, t166 * t209));
+    let t224 = fma(t59, t211, fma(-t62, t210, t167 * t209));
     let t225 = p.m5 + t209;
     let t226 = t161 + t210;
     let t227 = t162 + t211;
     let t228 = t163 + t212;
-    let t229 = ((t48 * t155 + t49 * t156 + t37 * t157) - t152 * t161 + t164) + t213;
-    let t230 = ((t51 * t155 + t52 * t156 + t41 * t157) - t153 * t161) + t214;
-    let t231 = ((t54 * t155 + t55 * t156 + t45 * t157) - t154 * t161) + t215;
-    let t232 = ((t51 * t158 + t52 * t159 + t41 * t160) + t164 - t153 * t162) + t216;
-    let t233 = ((t54 * t158 + t55 * t159 + t45 * t160) - t154 * t162) + t217;
-    let t234 = ((t54 * (p.i5xx * t54 + p.i5xy * t55 + p.i5xz * t45)
-        + t55 * (p.i5xy * t54 + p.i5yy * t55 + p.i5yz * t45)
-        + t45 * (p.i5xz * t54 + p.i5yz * t55 + p.i5zz * t45)) + t164 - t154 * t163)
-        + t218;
-    let t235 = t37 * t229 + t41 * t230 + t45 * t231 + t151 * t227 - t150 * t228;
-    let t236 = t37 * t230 + t41 * t232 + t45 * t233 + t149 * t228 - t151 * t226;
-    let t237 = t37 * t231 + t41 * t233 + t45 * t234 + t150 * t226 - t149 * t227;
-    let t238 = t149 * t225 - t45 * t227 + t41 * t228;
-    let t239 = t150 * t225 - t37 * t228 + t45 * t226;
-    let t240 = t151 * t225 - t41 * t226 + t37 * t227;
+    let t229 = fma(-t152, t161, fma(t37, t157, fma(t49, t156, t48 * t155))) + t164
+        + t213;
+    let t230 = fma(-t153, t161, fma(t41, t157, fma(t52, t156, t51 * t155))) + t214;
+    let t231 = fma(-t154, t161, fma(t45, t157, fma(t55, t156, t54 * t155))) + t215;
+    let t232 = fma(-t153, t162, fma(t41, t160, fma(t52, t159, t51 * t158)) + t164)
+        + t216;
+    let t233 = fma(-t154, t162, fma(t45, t160, fma(t55, t159, t54 * t158))) + t217;
+    let t234 = fma(
+        -t154,
+        t163,
+        fma(
+            t45,
+            fma(p.i5zz, t45, fma(p.i5yz, t55, p.i5xz * t54)),
+            fma(
+                t55,
+                fma(p.i5yz, t45, fma(p.i5yy, t55, p.i5xy * t54)),
+                t54 * fma(p.i5xz, t45, fma(p.i5xy, t55, p.i5xx * t54)),
+            ),
+        ) + t164,
+    ) + t218;
+    let t6_f = fma(t151, t227, fma(t45, t231, fma(t41, t230, t37 * t229)));
+    let t235 = fma(-t150, t228, t6_f);
+    let t7_f = fma(t149, t228, fma(t45, t233, fma(t41, t232, t37 * t230)));
+    let t236 = fma(-t151, t226, t7_f);
+    let t8_f = fma(t150, t226, fma(t45, t234, fma(t41, t233, t37 * t231)));
+    let t237 = fma(-t149, t227, t8_f);
+    let t238 = fma(t41, t228, fma(-t45, t227, t149 * t225));
+    let t239 = fma(t45, t226, fma(-t37, t228, t150 * t225));
+    let t240 = fma(t37, t227, fma(-t41, t226, t151 * t225));
     let t241 = p.m4 + t225;
     let t242 = t145 + t226;
     let t243 = t146 + t227;
     let t244 = t147 + t228;
-    let t245 = ((t36 * t139 + t37 * t140 + t38 * t141) - t136 * t145 + t148) + t229;
-    let t246 = ((t40 * t139 + t41 * t140 + t42 * t141) - t137 * t145) + t230;
-    let t247 = ((t44 * t139 + t45 * t140 + t46 * t141) - t138 * t145) + t231;
-    let t248 = ((t40 * t142 + t41 * t143 + t42 * t144) + t148 - t137 * t146) + t232;
-    let t249 = ((t44 * t142 + t45 * t143 + t46 * t144) - t138 * t146) + t233;
-    let t250 = ((t44 * (p.i4xx * t44 + p.i4xy * t45 + p.i4xz * t46)
-        + t45 * (p.i4xy * t44 + p.i4yy * t45 + p.i4yz * t46)
-        + t46 * (p.i4xz * t44 + p.i4yz * t45 + p.i4zz * t46)) + t148 - t138 * t147)
-        + t234;
-    let t251 = t38 * t245 + t42 * t246 + t46 * t247 + t135 * t243 - t134 * t244;
-    let t252 = t38 * t246 + t42 * t248 + t46 * t249 + t133 * t244 - t135 * t242;
-    let t253 = t38 * t247 + t42 * t249 + t46 * t250 + t134 * t242 - t133 * t243;
-    let t254 = t133 * t241 - t46 * t243 + t42 * t244;
-    let t255 = t134 * t241 - t38 * t244 + t46 * t242;
-    let t256 = t135 * t241 - t42 * t242 + t38 * t243;
+    let t245 = fma(-t136, t145, fma(t38, t141, fma(t37, t140, t36 * t139))) + t148
+        + t229;
+    let t246 = fma(-t137, t145, fma(t42, t141, fma(t41, t140, t40 * t139))) + t230;
+    let t247 = fma(-t138, t145, fma(t46, t141, fma(t45, t140, t44 * t139))) + t231;
+    let t248 = fma(-t137, t146, fma(t42, t144, fma(t41, t143, t40 * t142)) + t148)
+        + t232;
+    let t249 = fma(-t138, t146, fma(t46, t144, fma(t45, t143, t44 * t142))) + t233;
+    let t250 = fma(
+        -t138,
+        t147,
+        fma(
+            t46,
+            fma(p.i4zz, t46, fma(p.i4yz, t45, p.i4xz * t44)),
+            fma(
+                t45,
+                fma(p.i4yz, t46, fma(p.i4yy, t45, p.i4xy * t44)),
+                t44 * fma(p.i4xz, t46, fma(p.i4xy, t45, p.i4xx * t44)),
+            ),
+        ) + t148,
+    ) + t234;
+    let t9_f = fma(t135, t243, fma(t46, t247, fma(t42, t246, t38 * t245)));
+    let t251 = fma(-t134, t244, t9_f);
+    let t10_f = fma(t133, t244, fma(t46, t249, fma(t42, t248, t38 * t246)));
+    let t252 = fma(-t135, t242, t10_f);
+    let t11_f = fma(t134, t242, fma(t46, t250, fma(t42, t249, t38 * t247)));
+    let t253 = fma(-t133, t243, t11_f);
+    let t254 = fma(t42, t244, fma(-t46, t243, t133 * t241));
+    let t255 = fma(t46, t242, fma(-t38, t244, t134 * t241));
+    let t256 = fma(t38, t243, fma(-t42, t242, t135 * t241));
     let t257 = p.m3 + t241;
     let t258 = t129 + t242;
     let t259 = t130 + t243;
     let t260 = t131 + t244;
-    let t261 = ((t24 * t123 + t25 * t124 + t26 * t125) - t120 * t129 + t132) + t245;
-    let t262 = ((t28 * t123 + t29 * t124 + t30 * t125) - t121 * t129) + t246;
-    let t263 = ((t32 * t123 + t33 * t124 + t34 * t125) - t122 * t129) + t247;
-    let t264 = ((t28 * t126 + t29 * t127 + t30 * t128) + t132 - t121 * t130) + t248;
-    let t265 = ((t32 * t126 + t33 * t127 + t34 * t128) - t122 * t130) + t249;
-    let t266 = ((t32 * (p.i3xx * t32 + p.i3xy * t33 + p.i3xz * t34)
-        + t33 * (p.i3xy * t32 + p.i3yy * t33 + p.i3yz * t34)
-        + t34 * (p.i3xz * t32 + p.i3yz * t33 + p.i3zz * t34)) + t132 - t122 * t131)
-        + t250;
-    let t267 = t26 * t261 + t30 * t262 + t34 * t263 + t119 * t259 - t118 * t260;
-    let t268 = t26 * t262 + t30 * t264 + t34 * t265 + t117 * t260 - t119 * t258;
-    let t269 = t26 * t263 + t30 * t265 + t34 * t266 + t118 * t258 - t117 * t259;
-    let t270 = t117 * t257 - t34 * t259 + t30 * t260;
-    let t271 = t118 * t257 - t26 * t260 + t34 * t258;
+    let t261 = fma(-t120, t129, fma(t26, t125, fma(t25, t124, t24 * t123))) + t132
+        + t245;
+    let t262 = fma(-t121, t129, fma(t30, t125, fma(t29, t124, t28 * t123))) + t246;
+    let t263 = fma(-t122, t129, fma(t34, t125, fma(t33, t124, t32 * t123))) + t247;
+    let t264 = fma(-t121, t130, fma(t30, t128, fma(t29, t127, t28 * t126)) + t132)
+        + t248;
+    let t265 = fma(-t122, t130, fma(t34, t128, fma(t33, t127, t32 * t126))) + t249;
+    let t266 = fma(
+        -t122,
+        t131,
+        fma(
+            t34,
+            fma(p.i3zz, t34, fma(p.i3yz, t33, p.i3xz * t32)),
+            fma(
+                t33,
+                fma(p.i3yz, t34, fma(p.i3yy, t33, p.i3xy * t32)),
+                t32 * fma(p.i3xz, t34, fma(p.i3xy, t33, p.i3xx * t32)),
+            ),
+        ) + t132,
+    ) + t250;
+    let t12_f = fma(t119, t259, fma(t34, t263, fma(t30, t262, t26 * t261)));
+    let t267 = fma(-t118, t260, t12_f);
+    let t13_f = fma(t117, t260, fma(t34, t265, fma(t30, t264, t26 * t262)));
+    let t268 = fma(-t119, t258, t13_f);
+    let t14_f = fma(t118, t258, fma(t34, t266, fma(t30, t265, t26 * t263)));
+    let t269 = fma(-t117, t259, t14_f);
+    let t270 = fma(t30, t260, fma(-t34, t259, t117 * t257));
+    let t271 = fma(t34, t258, fma(-t26, t260, t118 * t257));
     let t272 = p.m2 + t257;
     let t273 = t115 + t260;
-    let t274 = ((t20 * t108 + t21 * t109 + t15 * t110) - t106 * t113) + t262;
-    let t275 = (p.i1zz + p.m1 * (t100 * t100 + t101 * t101 + t102 * t102)
-        - t102 * (p.m1 * t102))
-        + (((t22 * (p.i2xx * t22 + p.i2xy * t23) + t23 * (p.i2xy * t22 + p.i2yy * t23))
-            + t116 - t107 * t115) + t266);
+    let t274 = fma(-t106, t113, fma(t15, t110, fma(t21, t109, t20 * t108))) + t262;
+    let t275 = fma(
+        -t102,
+        p.m1 * t102,
+        fma(p.m1, fma(t102, t102, fma(t101, t101, t100 * t100)), p.i1zz),
+    )
+        + (fma(
+            -t107,
+            t115,
+            fma(
+                t23,
+                fma(p.i2yy, t23, p.i2xy * t22),
+                t22 * fma(p.i2xy, t23, p.i2xx * t22),
+            ) + t116,
+        ) + t266);
     let t276 = p.g * p.m5 * p.c5x;
-    let t277 = p.g * t9 * t88 + p.g * t10 * t86 - t276;
-    let t278 = t7 * t277 + p.g * t8 * t83 + p.g * (p.o5x * t90 - t95);
+    let t277 = fma(p.g * t10, t86, p.g * t9 * t88) - t276;
+    let t278 = fma(p.g, fma(p.o5x, t90, -t95), fma(p.g * t8, t83, t7 * t277));
     let t279 = p.g * t10 * t96;
     let t280 = p.g * t9 * t86;
-    let t281 = t279 + t280 + p.g * (t92 + t93 + p.o5y * t97);
+    let t281 = fma(p.g, fma(p.o5y, t97, t92 + t93), t279 + t280);
     let t282 = p.g * t9 * t96;
     let t283 = p.g * t10 * t91;
     let t284 = t276 + t282 + t283;
     let t285 = t8 * t284;
     let t286 = p.g * t7 * t83;
-    let t287 = t285 + t286 + p.g * (p.m3 * p.c3y - p.m4 * p.c4z);
+    let t287 = fma(p.g, fma(-p.m4, p.c4z, p.m3 * p.c3y), t285 + t286);
     let t288 = p.g * t10 * t88;
     let t289 = p.g * t9 * t91;
-    let t290 = t288 + t289 + p.g * (p.o5y * t90 - t92 - t93);
+    let t290 = fma(p.g, fma(p.o5y, t90, -t92) - t93, t288 + t289);
     let t291 = t7 * t284;
     let t292 = p.g * t8 * t94;
-    let t293 = t291 + t292 + p.g * (t95 + p.o5x * t97);
+    let t293 = fma(p.g, fma(p.o5x, t97, t95), t291 + t292);
     let t294 = t5 * t293;
     let t295 = t6 * t290;
     let t296 = t282 + t283;
     let t297 = t288 + t289;
     let t298 = 1.0 / t275;
-    let t299 = (t16 * (((t22 * t108 + t23 * t109) - t107 * t113) + t263)
-        + t15 * (((t22 * t111 + t23 * t112) - t107 * t114) + t265) + t104 * (t113 + t258)
-        - t103 * (t114 + t259)) * t298;
+    let t299 = fma(
+        -t103,
+        t114 + t259,
+        fma(
+            t104,
+            t113 + t258,
+            fma(
+                t15,
+                fma(-t107, t114, fma(t23, t112, t22 * t111)) + t265,
+                t16 * (fma(-t107, t113, fma(t23, t109, t22 * t108)) + t263),
+            ),
+        ),
+    ) * t298;
     let t300 = t269 * t298;
     let t301 = t253 * t298;
     let t302 = t237 * t298;
     let t303 = t221 * t298;
     let t304 = t205 * t298;
-    let t305 = t16
-        * (t16 * (((t18 * t108 + t19 * t109 + t16 * t110) - t105 * t113 + t116) + t261)
-            + t15 * t274 - t104 * t273)
-        + t15
-            * (t16 * t274
-                + t15
-                    * (((t20 * t111 + t21 * t112
-                        + t15 * (p.i2xz * t20 + p.i2yz * t21 + p.i2zz * t15)) + t116
-                        - t106 * t114) + t264) + t103 * t273)
-        + t103 * (t103 * t272 + t15 * t273) + t104 * (t104 * t272 - t16 * t273)
-        - t275 * t299 * t299;
+    let t15_f = fma(
+        t104,
+        fma(-t16, t273, t104 * t272),
+        fma(
+            t103,
+            fma(t15, t273, t103 * t272),
+            fma(
+                t15,
+                fma(
+                    t103,
+                    t273,
+                    fma(
+                        t15,
+                        fma(
+                            -t106,
+                            t114,
+                            fma(
+                                t15,
+                                fma(p.i2zz, t15, fma(p.i2yz, t21, p.i2xz * t20)),
+                                fma(t21, t112, t20 * t111),
+                            ) + t116,
+                        ) + t264,
+                        t16 * t274,
+                    ),
+                ),
+                t16
+                    * fma(
+                        -t104,
+                        t273,
+                        fma(
+                            t15,
+                            t274,
+                            t16
+                                * (fma(
+                                    -t105,
+                                    t113,
+                                    fma(t16, t110, fma(t19, t109, t18 * t108)),
+                                ) + t116 + t261),
+                        ),
+                    ),
+            ),
+        ),
+    );
+    let t305 = fma(-t275 * t299, t299, t15_f);
     let t306 = 1.0 / t305;
-    let t307 = t306
-        * (t16 * t267 + t15 * t268 + t103 * t270 + t104 * t271 - t275 * t299 * t300);
-    let t308 = t306
-        * (t16 * t251 + t15 * t252 + t103 * t254 + t104 * t255 - t275 * t299 * t301);
-    let t309 = t306
-        * (t16 * t235 + t15 * t236 + t103 * t238 + t104 * t239 - t275 * t299 * t302);
-    let t310 = t306
-        * (t16 * t219 + t15 * t220 + t103 * t222 + t104 * t223 - t275 * t299 * t303);
-    let t311 = t306
-        * (t16 * t203 + t15 * t204 + t103 * t206 + t104 * t207 - t275 * t299 * t304);
-    let t312 = t26 * t267 + t30 * t268 + t34 * t269 + t117 * t270 + t118 * t271
-        + t119 * (t119 * t257 - t30 * t258 + t26 * t259) - t275 * t300 * t300
-        - t305 * t307 * t307;
+    let t16_f = fma(t104, t271, fma(t103, t270, fma(t15, t268, t16 * t267)));
+    let t307 = t306 * fma(-t275 * t299, t300, t16_f);
+    let t17_f = fma(t104, t255, fma(t103, t254, fma(t15, t252, t16 * t251)));
+    let t308 = t306 * fma(-t275 * t299, t301, t17_f);
+    let t18_f = fma(t104, t239, fma(t103, t238, fma(t15, t236, t16 * t235)));
+    let t309 = t306 * fma(-t275 * t299, t302, t18_f);
+    let t19_f = fma(t104, t223, fma(t103, t222, fma(t15, t220, t16 * t219)));
+    let t310 = t306 * fma(-t275 * t299, t303, t19_f);
+    let t20_f = fma(t104, t207, fma(t103, t206, fma(t15, t204, t16 * t203)));
+    let t311 = t306 * fma(-t275 * t299, t304, t20_f);
+    let t21_f = fma(t117, t270, fma(t34, t269, fma(t30, t268, t26 * t267)));
+    let t22_f = fma(
+        -t275 * t300,
+        t300,
+        fma(t119, fma(t26, t259, fma(-t30, t258, t119 * t257)), fma(t118, t271, t21_f)),
+    );
+    let t312 = fma(-t305 * t307, t307, t22_f);
     let t313 = 1.0 / t312;
-    let t314 = t313
-        * (t26 * t251 + t30 * t252 + t34 * t253 + t117 * t254 + t118 * t255 + t119 * t256
-            - t275 * t300 * t301 - t305 * t307 * t308);
-    let t315 = t313
-        * (t26 * t235 + t30 * t236 + t34 * t237 + t117 * t238 + t118 * t239 + t119 * t240
-            - t275 * t300 * t302 - t305 * t307 * t309);
-    let t316 = t313
-        * (t26 * t219 + t30 * t220 + t34 * t221 + t117 * t222 + t118 * t223 + t119 * t224
-            - t275 * t300 * t303 - t305 * t307 * t310);
-    let t317 = t313
-        * (t26 * t203 + t30 * t204 + t34 * t205 + t117 * t206 + t118 * t207 + t119 * t208
-            - t275 * t300 * t304 - t305 * t307 * t311);
-    let t318 = t38 * t251 + t42 * t252 + t46 * t253 + t133 * t254 + t134 * t255
-        + t135 * t256 - t275 * t301 * t301 - t305 * t308 * t308 - t312 * t314 * t314;
+    let t23_f = fma(t117, t254, fma(t34, t253, fma(t30, t252, t26 * t251)));
+    let t24_f = fma(-t275 * t300, t301, fma(t119, t256, fma(t118, t255, t23_f)));
+    let t314 = t313 * fma(-t305 * t307, t308, t24_f);
+    let t25_f = fma(t117, t238, fma(t34, t237, fma(t30, t236, t26 * t235)));
+    let t26_f = fma(-t275 * t300, t302, fma(t119, t240, fma(t118, t239, t25_f)));
+    let t315 = t313 * fma(-t305 * t307, t309, t26_f);
+    let t27_f = fma(t117, t222, fma(t34, t221, fma(t30, t220, t26 * t219)));
+    let t28_f = fma(-t275 * t300, t303, fma(t119, t224, fma(t118, t223, t27_f)));
+    let t316 = t313 * fma(-t305 * t307, t310, t28_f);
+    let t29_f = fma(t117, t206, fma(t34, t205, fma(t30, t204, t26 * t203)));
+    let t30_f = fma(-t275 * t300, t304, fma(t119, t208, fma(t118, t207, t29_f)));
+    let t317 = t313 * fma(-t305 * t307, t311, t30_f);
+    let t31_f = fma(t133, t254, fma(t46, t253, fma(t42, t252, t38 * t251)));
+    let t32_f = fma(-t275 * t301, t301, fma(t135, t256, fma(t134, t255, t31_f)));
+    let t318 = fma(-t312 * t314, t314, fma(-t305 * t308, t308, t32_f));
     let t319 = 1.0 / t318;
-    let t320 = t319
-        * (t38 * t235 + t42 * t236 + t46 * t237 + t133 * t238 + t134 * t239 + t135 * t240
-            - t275 * t301 * t302 - t305 * t308 * t309 - t312 * t314 * t315);
-    let t321 = t319
-        * (t38 * t219 + t42 * t220 + t46 * t221 + t133 * t222 + t134 * t223 + t135 * t224
-            - t275 * t301 * t303 - t305 * t308 * t310 - t312 * t314 * t316);
-    let t322 = t319
-        * (t38 * t203 + t42 * t204 + t46 * t205 + t133 * t206 + t134 * t207 + t135 * t208
-            - t275 * t301 * t304 - t305 * t308 * t311 - t312 * t314 * t317);
-    let t323 = t37 * t235 + t41 * t236 + t45 * t237 + t149 * t238 + t150 * t239
-        + t151 * t240 - t275 * t302 * t302 - t305 * t309 * t309 - t312 * t315 * t315
-        - t318 * t320 * t320;
+    let t33_f = fma(t133, t238, fma(t46, t237, fma(t42, t236, t38 * t235)));
+    let t34_f = fma(-t275 * t301, t302, fma(t135, t240, fma(t134, t239, t33_f)));
+    let t320 = t319 * fma(-t312 * t314, t315, fma(-t305 * t308, t309, t34_f));
+    let t35_f = fma(t133, t222, fma(t46, t221, fma(t42, t220, t38 * t219)));
+    let t36_f = fma(-t275 * t301, t303, fma(t135, t224, fma(t134, t223, t35_f)));
+    let t321 = t319 * fma(-t312 * t314, t316, fma(-t305 * t308, t310, t36_f));
+    let t37_f = fma(t133, t206, fma(t46, t205, fma(t42, t204, t38 * t203)));
+    let t38_f = fma(-t275 * t301, t304, fma(t135, t208, fma(t134, t207, t37_f)));
+    let t322 = t319 * fma(-t312 * t314, t317, fma(-t305 * t308, t311, t38_f));
+    let t39_f = fma(t149, t238, fma(t45, t237, fma(t41, t236, t37 * t235)));
+    let t40_f = fma(-t275 * t302, t302, fma(t151, t240, fma(t150, t239, t39_f)));
+    let t323 = fma(
+        -t318 * t320,
+        t320,
+        fma(-t312 * t315, t315, fma(-t305 * t309, t309, t40_f)),
+    );
     let t324 = 1.0 / t323;
+    let t41_f = fma(t149, t222, fma(t45, t221, fma(t41, t220, t37 * t219)));
+    let t42_f = fma(-t275 * t302, t303, fma(t151, t224, fma(t150, t223, t41_f)));
     let t325 = t324
-        * (t37 * t219 + t41 * t220 + t45 * t221 + t149 * t222 + t150 * t223 + t151 * t224
-            - t275 * t302 * t303 - t305 * t309 * t310 - t312 * t315 * t316
-            - t318 * t320 * t321);
+        * fma(
+            -t318 * t320,
+            t321,
+            fma(-t312 * t315, t316, fma(-t305 * t309, t310, t42_f)),
+        );
+    let t43_f = fma(t149, t206, fma(t45, t205, fma(t41, t204, t37 * t203)));
+    let t44_f = fma(-t275 * t302, t304, fma(t151, t208, fma(t150, t207, t43_f)));
     let t326 = t324
-        * (t37 * t203 + t41 * t204 + t45 * t205 + t149 * t206 + t150 * t207 + t151 * t208
-            - t275 * t302 * t304 - t305 * t309 * t311 - t312 * t315 * t317
-            - t318 * t320 * t322);
-    let t327 = t59 * t219 + t62 * t220 + t65 * t221 + t165 * t222 + t166 * t223
-        + t167 * t224 - t275 * t303 * t303 - t305 * t310 * t310 - t312 * t316 * t316
-        - t318 * t321 * t321 - t323 * t325 * t325;
+        * fma(
+            -t318 * t320,
+            t322,
+            fma(-t312 * t315, t317, fma(-t305 * t309, t311, t44_f)),
+        );
+    let t45_f = fma(t165, t222, fma(t65, t221, fma(t62, t220, t59 * t219)));
+    let t46_f = fma(-t275 * t303, t303, fma(t167, t224, fma(t166, t223, t45_f)));
+    let t47_f = fma(
+        -t318 * t321,
+        t321,
+        fma(-t312 * t316, t316, fma(-t305 * t310, t310, t46_f)),
+    );
+    let t327 = fma(-t323 * t325, t325, t47_f);
     let t328 = 1.0 / t327;
+    let t48_f = fma(
+        -t305 * t310,
+        t311,
+        fma(
+            -t275 * t303,
+            t304,
+            fma(
+                t12,
+                fma(-p.m7 * p.c7x, p.c7z, p.i7xz),
+                t11 * fma(-p.m7 * p.c7y, p.c7z, p.i7yz),
+            ),
+        ),
+    );
     let t329 = t328
-        * (t11 * (p.i7yz - p.m7 * p.c7y * p.c7z) + t12 * (p.i7xz - p.m7 * p.c7x * p.c7z)
-            - t275 * t303 * t304 - t305 * t310 * t311 - t312 * t316 * t317
-            - t318 * t321 * t322 - t323 * t325 * t326);
+        * fma(
+            -t323 * t325,
+            t326,
+            fma(-t318 * t321, t322, fma(-t312 * t316, t317, t48_f)),
+        );
     let t330 = q1 - x_ref[0];
     let t331 = q2 - x_ref[1];
     let t332 = q3 - x_ref[2];
@@ -8165,73 +10755,159 @@ pub fn control(
     let t341 = dq5 - x_ref[11];
     let t342 = dq6 - x_ref[12];
     let t343 = dq7 - x_ref[13];
-    let t344 = s1_8 * t330 + s2_8 * t331 + s3_8 * t332 + s4_8 * t333 + s5_8 * t334
-        + s6_8 * t335 + s7_8 * t336 + s8_8 * t337 + s8_9 * t338 + s8_10 * t339
-        + s8_11 * t340 + s8_12 * t341 + s8_13 * t342 + s8_14 * t343;
-    let t345 = s1_9 * t330 + s2_9 * t331 + s3_9 * t332 + s4_9 * t333 + s5_9 * t334
-        + s6_9 * t335 + s7_9 * t336 + s8_9 * t337 + s9_9 * t338 + s9_10 * t339
-        + s9_11 * t340 + s9_12 * t341 + s9_13 * t342 + s9_14 * t343 - t299 * t344;
-    let t346 = s1_10 * t330 + s2_10 * t331 + s3_10 * t332 + s4_10 * t333 + s5_10 * t334
-        + s6_10 * t335 + s7_10 * t336 + s8_10 * t337 + s9_10 * t338 + s10_10 * t339
-        + s10_11 * t340 + s10_12 * t341 + s10_13 * t342 + s10_14 * t343 - t300 * t344
-        - t307 * t345;
-    let t347 = s1_11 * t330 + s2_11 * t331 + s3_11 * t332 + s4_11 * t333 + s5_11 * t334
-        + s6_11 * t335 + s7_11 * t336 + s8_11 * t337 + s9_11 * t338 + s10_11 * t339
-        + s11_11 * t340 + s11_12 * t341 + s11_13 * t342 + s11_14 * t343 - t301 * t344
-        - t308 * t345 - t314 * t346;
-    let t348 = s1_12 * t330 + s2_12 * t331 + s3_12 * t332 + s4_12 * t333 + s5_12 * t334
-        + s6_12 * t335 + s7_12 * t336 + s8_12 * t337 + s9_12 * t338 + s10_12 * t339
-        + s11_12 * t340 + s12_12 * t341 + s12_13 * t342 + s12_14 * t343 - t302 * t344
-        - t309 * t345 - t315 * t346 - t320 * t347;
-    let t349 = s1_13 * t330 + s2_13 * t331 + s3_13 * t332 + s4_13 * t333 + s5_13 * t334
-        + s6_13 * t335 + s7_13 * t336 + s8_13 * t337 + s9_13 * t338 + s10_13 * t339
-        + s11_13 * t340 + s12_13 * t341 + s13_13 * t342 + s13_14 * t343 - t303 * t344
-        - t310 * t345 - t316 * t346 - t321 * t347 - t325 * t348;
-    let t350 = (1.0
-        / (p.i7zz + p.m7 * (p.c7y * p.c7y + p.c7x * p.c7x) - t275 * t304 * t304
-            - t305 * t311 * t311 - t312 * t317 * t317 - t318 * t322 * t322
-            - t323 * t326 * t326 - t327 * t329 * t329))
-        * (s1_14 * t330 + s2_14 * t331 + s3_14 * t332 + s4_14 * t333 + s5_14 * t334
-            + s6_14 * t335 + s7_14 * t336 + s8_14 * t337 + s9_14 * t338 + s10_14 * t339
-            + s11_14 * t340 + s12_14 * t341 + s13_14 * t342 + s14_14 * t343 - t304 * t344
-            - t311 * t345 - t317 * t346 - t322 * t347 - t326 * t348 - t329 * t349);
-    let t351 = t328 * t349 - t329 * t350;
-    let t352 = t324 * t348 - t325 * t351 - t326 * t350;
-    let t353 = t319 * t347 - t320 * t352 - t321 * t351 - t322 * t350;
-    let t354 = t313 * t346 - t314 * t353 - t315 * t352 - t316 * t351 - t317 * t350;
-    let t355 = t306 * t345 - t307 * t354 - t308 * t353 - t309 * t352 - t310 * t351
-        - t311 * t350;
+    let t49_f = fma(s4_8, t333, fma(s3_8, t332, fma(s2_8, t331, s1_8 * t330)));
+    let t50_f = fma(s7_8, t336, fma(s6_8, t335, fma(s5_8, t334, t49_f)));
+    let t51_f = fma(s8_10, t339, fma(s8_9, t338, fma(s8_8, t337, t50_f)));
+    let t52_f = fma(s8_13, t342, fma(s8_12, t341, fma(s8_11, t340, t51_f)));
+    let t344 = fma(s8_14, t343, t52_f);
+    let t53_f = fma(s4_9, t333, fma(s3_9, t332, fma(s2_9, t331, s1_9 * t330)));
+    let t54_f = fma(s7_9, t336, fma(s6_9, t335, fma(s5_9, t334, t53_f)));
+    let t55_f = fma(s9_10, t339, fma(s9_9, t338, fma(s8_9, t337, t54_f)));
+    let t56_f = fma(s9_13, t342, fma(s9_12, t341, fma(s9_11, t340, t55_f)));
+    let t345 = fma(-t299, t344, fma(s9_14, t343, t56_f));
+    let t57_f = fma(s4_10, t333, fma(s3_10, t332, fma(s2_10, t331, s1_10 * t330)));
+    let t58_f = fma(s7_10, t336, fma(s6_10, t335, fma(s5_10, t334, t57_f)));
+    let t59_f = fma(s10_10, t339, fma(s9_10, t338, fma(s8_10, t337, t58_f)));
+    let t60_f = fma(s10_13, t342, fma(s10_12, t341, fma(s10_11, t340, t59_f)));
+    let t346 = fma(-t307, t345, fma(-t300, t344, fma(s10_14, t343, t60_f)));
+    let t61_f = fma(s4_11, t333, fma(s3_11, t332, fma(s2_11, t331, s1_11 * t330)));
+    let t62_f = fma(s7_11, t336, fma(s6_11, t335, fma(s5_11, t334, t61_f)));
+    let t63_f = fma(s10_11, t339, fma(s9_11, t338, fma(s8_11, t337, t62_f)));
+    let t64_f = fma(s11_13, t342, fma(s11_12, t341, fma(s11_11, t340, t63_f)));
+    let t65_f = fma(-t308, t345, fma(-t301, t344, fma(s11_14, t343, t64_f)));
+    let t347 = fma(-t314, t346, t65_f);
+    let t66_f = fma(s4_12, t333, fma(s3_12, t332, fma(s2_12, t331, s1_12 * t330)));
+    let t67_f = fma(s7_12, t336, fma(s6_12, t335, fma(s5_12, t334, t66_f)));
+    let t68_f = fma(s10_12, t339, fma(s9_12, t338, fma(s8_12, t337, t67_f)));
+    let t69_f = fma(s12_13, t342, fma(s12_12, t341, fma(s11_12, t340, t68_f)));
+    let t70_f = fma(-t309, t345, fma(-t302, t344, fma(s12_14, t343, t69_f)));
+    let t348 = fma(-t320, t347, fma(-t315, t346, t70_f));
+    let t71_f = fma(s4_13, t333, fma(s3_13, t332, fma(s2_13, t331, s1_13 * t330)));
+    let t72_f = fma(s7_13, t336, fma(s6_13, t335, fma(s5_13, t334, t71_f)));
+    let t73_f = fma(s10_13, t339, fma(s9_13, t338, fma(s8_13, t337, t72_f)));
+    let t74_f = fma(s13_13, t342, fma(s12_13, t341, fma(s11_13, t340, t73_f)));
+    let t75_f = fma(-t310, t345, fma(-t303, t344, fma(s13_14, t343, t74_f)));
+    let t349 = fma(-t325, t348, fma(-t321, t347, fma(-t316, t346, t75_f)));
+    let t76_f = fma(
+        -t305 * t311,
+        t311,
+        fma(-t275 * t304, t304, fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz)),
+    );
+    let t77_f = fma(
+        -t323 * t326,
+        t326,
+        fma(-t318 * t322, t322, fma(-t312 * t317, t317, t76_f)),
+    );
+    let t78_f = fma(s4_14, t333, fma(s3_14, t332, fma(s2_14, t331, s1_14 * t330)));
+    let t79_f = fma(s7_14, t336, fma(s6_14, t335, fma(s5_14, t334, t78_f)));
+    let t80_f = fma(s10_14, t339, fma(s9_14, t338, fma(s8_14, t337, t79_f)));
+    let t81_f = fma(s13_14, t342, fma(s12_14, t341, fma(s11_14, t340, t80_f)));
+    let t82_f = fma(-t311, t345, fma(-t304, t344, fma(s14_14, t343, t81_f)));
+    let t83_f = fma(-t326, t348, fma(-t322, t347, fma(-t317, t346, t82_f)));
+    let t350 = (1.0 / fma(-t327 * t329, t329, t77_f)) * fma(-t329, t349, t83_f);
+    let t351 = fma(-t329, t350, t328 * t349);
+    let t352 = fma(-t326, t350, fma(-t325, t351, t324 * t348));
+    let t353 = fma(-t322, t350, fma(-t321, t351, fma(-t320, t352, t319 * t347)));
+    let t84_f = fma(-t316, t351, fma(-t315, t352, fma(-t314, t353, t313 * t346)));
+    let t354 = fma(-t317, t350, t84_f);
+    let t85_f = fma(-t309, t352, fma(-t308, t353, fma(-t307, t354, t306 * t345)));
+    let t355 = fma(-t311, t350, fma(-t310, t351, t85_f));
+    let t86_f = fma(-t301, t353, fma(-t300, t354, fma(-t299, t355, t298 * t344)));
     [
         -(1.0 / p.r_weight[0])
-            * (t298 * t344 - t299 * t355 - t300 * t354 - t301 * t353 - t302 * t352
-                - t303 * t351 - t304 * t350),
-        t1
-            * (t3
-                * (t5 * t278 + t6 * t281
-                    + p.g * (p.o4x * (-p.m4 - p.m5 - p.m6 - p.m7) - t99)) + t4 * t287
-                - p.g * p.m2 * p.c2x)
-            + t2
-                * (t6 * t278 + t5 * t290
-                    + p.g
-                        * (p.o3y * (p.m3 + p.m4 + p.m5 + p.m6 + p.m7) + p.m2 * p.c2y
-                            - p.m3 * p.c3z)) - (1.0 / p.r_weight[1]) * t355,
-        t2
-            * (t4 * (t294 + t295 + p.g * (t99 + p.o4x * (p.m4 + p.m5 + p.m6 + p.m7)))
-                + t3 * t287) - (1.0 / p.r_weight[2]) * t354,
-        t1 * (t294 + t295) + t2 * t3 * (t6 * t293 + t5 * t281)
-            - (1.0 / p.r_weight[3]) * t353,
-        t2 * (t3 * t5 * (t285 + t286) + t4 * (t291 + t292))
-            + t1 * t6 * (t8 * t277 + p.g * t7 * t94) - (1.0 / p.r_weight[4]) * t352,
-        t2 * (t3 * (t5 * t7 * (t279 + t280) + t6 * t296) + t4 * t8 * t297)
-            + t1 * (t5 * t296 + t6 * t7 * t297) - (1.0 / p.r_weight[5]) * t351,
-        t2
-            * (t3
-                * (t5 * (p.g * p.m7 * t7 * t9 * t89 + p.g * p.m7 * t8 * t98)
-                    + p.g * p.m7 * t6 * t10 * t80)
-                + t4 * (p.g * p.m7 * t7 * t98 + p.g * p.m7 * t8 * t9 * t80))
-            + t1
-                * (t6 * (p.g * p.m7 * t7 * t9 * t80 + p.g * p.m7 * t8 * (t13 - t14))
-                    + p.g * p.m7 * t5 * t10 * t80) - (1.0 / p.r_weight[6]) * t350,
+            * fma(-t304, t350, fma(-t303, t351, fma(-t302, t352, t86_f))),
+        fma(
+            -1.0 / p.r_weight[1],
+            t355,
+            fma(
+                t2,
+                fma(
+                    p.g,
+                    fma(
+                        -p.m3,
+                        p.c3z,
+                        fma(p.m2, p.c2y, p.o3y * (p.m3 + p.m4 + p.m5 + p.m6 + p.m7)),
+                    ),
+                    fma(t5, t290, t6 * t278),
+                ),
+                t1
+                    * fma(
+                        -p.g * p.m2,
+                        p.c2x,
+                        fma(
+                            t4,
+                            t287,
+                            t3
+                                * fma(
+                                    p.g,
+                                    fma(p.o4x, -p.m4 - p.m5 - p.m6 - p.m7, -t99),
+                                    fma(t6, t281, t5 * t278),
+                                ),
+                        ),
+                    ),
+            ),
+        ),
+        fma(
+            -1.0 / p.r_weight[2],
+            t354,
+            t2
+                * fma(
+                    t3,
+                    t287,
+                    t4
+                        * fma(
+                            p.g,
+                            fma(p.o4x, p.m4 + p.m5 + p.m6 + p.m7, t99),
+                            t294 + t295,
+                        ),
+                ),
+        ),
+        fma(
+            -1.0 / p.r_weight[3],
+            t353,
+            fma(t2 * t3, fma(t5, t281, t6 * t293), t1 * (t294 + t295)),
+        ),
+        fma(
+            -1.0 / p.r_weight[4],
+            t352,
+            fma(
+                t1 * t6,
+                fma(p.g * t7, t94, t8 * t277),
+                t2 * fma(t4, t291 + t292, t3 * t5 * (t285 + t286)),
+            ),
+        ),
+        fma(
+            -1.0 / p.r_weight[5],
+            t351,
+            fma(
+                t1,
+                fma(t6 * t7, t297, t5 * t296),
+                t2 * fma(t4 * t8, t297, t3 * fma(t6, t296, t5 * t7 * (t279 + t280))),
+            ),
+        ),
+        fma(
+            -1.0 / p.r_weight[6],
+            t350,
+            fma(
+                t1,
+                fma(
+                    p.g * p.m7 * t5 * t10,
+                    t80,
+                    t6 * fma(p.g * p.m7 * t8, t13 - t14, p.g * p.m7 * t7 * t9 * t80),
+                ),
+                t2
+                    * fma(
+                        t4,
+                        fma(p.g * p.m7 * t8 * t9, t80, p.g * p.m7 * t7 * t98),
+                        t3
+                            * fma(
+                                p.g * p.m7 * t6 * t10,
+                                t80,
+                                t5 * fma(p.g * p.m7 * t8, t98, p.g * p.m7 * t7 * t9 * t89),
+                            ),
+                    ),
+            ),
+        ),
     ]
 }
 /// Q and R of the parameters as full symmetric matrices (a full weight's upper triangle mirrored).
@@ -8812,4 +11488,13 @@ pub fn unpack(s: &[f64; RICCATI]) -> [[f64; STATE]; STATE] {
             s[104],
         ],
     ]
+}
+/// `a·b + c`: one fused multiply-add (`f64::mul_add`) where the target
+/// has FMA (`-C target-cpu=native` on current x86-64; every aarch64),
+/// else `a * b + c` with its two roundings.
+#[inline(always)]
+#[allow(dead_code)]
+fn fma(a: f64, b: f64, c: f64) -> f64 {
+    #[cfg(any(target_feature = "fma", target_arch = "aarch64"))] { a.mul_add(b, c) }
+    #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))] { a * b + c }
 }

@@ -55,7 +55,7 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let t0 = p.m2 * p.l2 * p.l2;
     let t1 = p.m2 * p.l1 * p.l2 * q2.cos();
     let t2 = t0 + t1;
-    [[p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t1, t2], [t2, t0]]
+    [[fma(2.0, t1, fma(p.l1 * p.l1, p.m1 + p.m2, t0)), t2], [t2, t0]]
 }
 /// C(q, q̇) of eq. 1, derived from M by the Christoffel symbols of the first kind, C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ (Ṁ − 2C skew-symmetric, Property 2).
 pub fn coriolis_matrix(
@@ -76,7 +76,7 @@ pub fn gravity(p: &Params, q: &[f64; DOF]) -> [f64; DOF] {
     let q1 = q[0];
     let q2 = q[1];
     let t0 = p.m2 * p.l2 * p.g * (q1 + q2).cos();
-    [p.l1 * p.g * (p.m1 + p.m2) * q1.cos() + t0, t0]
+    [fma(p.l1 * p.g * (p.m1 + p.m2), q1.cos(), t0), t0]
 }
 /// C(q, q̇)·v, the product of `coriolis_matrix` with a vector (C q̇_d of a tracker's feedforward), without forming C.
 pub fn coriolis_times(
@@ -90,8 +90,11 @@ pub fn coriolis_times(
     let dq2 = dq[1];
     let t0 = q2.sin();
     [
-        (-dq2 * p.m2 * p.l1 * p.l2 * t0 - dq1 * p.m2 * p.l1 * p.l2 * t0) * v[1]
-            - dq2 * p.m2 * p.l1 * p.l2 * t0 * v[0],
+        fma(
+            -dq2 * p.m2 * p.l1 * p.l2 * t0,
+            v[0],
+            fma(-dq1 * p.m2 * p.l1 * p.l2, t0, -dq2 * p.m2 * p.l1 * p.l2 * t0) * v[1],
+        ),
         dq1 * p.m2 * p.l1 * p.l2 * t0 * v[0],
     ]
 }
@@ -102,8 +105,8 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
     let t1 = p.m2 * p.l1 * p.l2 * q2.cos();
     let t2 = t0 + t1;
     [
-        (p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t1) * v[0] + t2 * v[1],
-        t2 * v[0] + p.m2 * p.l2 * p.l2 * v[1],
+        fma(t2, v[1], fma(2.0, t1, fma(p.l1 * p.l1, p.m1 + p.m2, t0)) * v[0]),
+        fma(p.m2 * p.l2 * p.l2, v[1], t2 * v[0]),
     ]
 }
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
@@ -119,24 +122,24 @@ pub fn state_matrices(
     let t2 = q2.sin();
     let t3 = dq2 * p.m2 * p.l1 * p.l2 * t2;
     let t4 = dq1 * p.m2 * p.l1 * p.l2 * t2;
-    let t5 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t1;
+    let t5 = fma(2.0, t1, fma(p.l1 * p.l1, p.m1 + p.m2, t0));
     let t6 = 1.0 / t5;
     let t7 = (t0 + t1) * t6;
-    let t8 = 1.0 / (t0 - t5 * t7 * t7);
+    let t8 = 1.0 / fma(-t5 * t7, t7, t0);
     let t9 = -t7;
     let t10 = t8 * t9;
     let t11 = -t3;
-    let t12 = t8 * (t4 - t7 * t11);
+    let t12 = t8 * fma(-t7, t11, t4);
     let t13 = -t3 - t4;
     let t14 = t8 * (-t7 * t13);
     (
         [
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
-            [0.0, 0.0, -(t6 * t11 - t7 * t12), -(t6 * t13 - t7 * t14)],
+            [0.0, 0.0, -fma(-t7, t12, t6 * t11), -fma(-t7, t14, t6 * t13)],
             [0.0, 0.0, -t12, -t14],
         ],
-        [[0.0, 0.0], [0.0, 0.0], [t6 + t8 * t9 * t9, t10], [t10, t8]],
+        [[0.0, 0.0], [0.0, 0.0], [fma(t8 * t9, t9, t6), t10], [t10, t8]],
     )
 }
 /// The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7.
@@ -150,14 +153,21 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t2 = p.m2 * p.l1 * p.l2 * q2.cos();
     let t3 = q2.sin();
     let t4 = p.m2 * p.l2 * p.g * (q1 + q2).cos();
-    let t5 = p.l1 * p.l1 * t0 + t1 + 2.0 * t2;
+    let t5 = fma(2.0, t2, fma(p.l1 * p.l1, t0, t1));
     let t6 = 1.0 / t5;
     let t7 = (t1 + t2) * t6;
-    let t8 = u[0] - p.l1 * p.g * t0 * q1.cos() - t4 + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t3
-        - dq2 * (-dq2 * p.m2 * p.l1 * p.l2 * t3 - dq1 * p.m2 * p.l1 * p.l2 * t3);
-    let t9 = (1.0 / (t1 - t5 * t7 * t7))
-        * (u[1] - t4 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t3 - t7 * t8);
-    [dq1, dq2, t6 * t8 - t7 * t9, t9]
+    let t8 = fma(
+        -dq2,
+        fma(-dq1 * p.m2 * p.l1 * p.l2, t3, -dq2 * p.m2 * p.l1 * p.l2 * t3),
+        fma(
+            dq1 * dq2 * p.m2 * p.l1 * p.l2,
+            t3,
+            fma(-p.l1 * p.g * t0, q1.cos(), u[0]) - t4,
+        ),
+    );
+    let t9 = (1.0 / fma(-t5 * t7, t7, t1))
+        * fma(-t7, t8, fma(-dq1 * dq1 * p.m2 * p.l1 * p.l2, t3, u[1] - t4));
+    [dq1, dq2, fma(-t7, t9, t6 * t8), t9]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
 ///
@@ -181,47 +191,63 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t2 = q2.sin();
     let t3 = dq2 * p.m2 * p.l1 * p.l2 * t2;
     let t4 = dq1 * p.m2 * p.l1 * p.l2 * t2;
-    let t5 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t1;
+    let t5 = fma(2.0, t1, fma(p.l1 * p.l1, p.m1 + p.m2, t0));
     let t6 = 1.0 / t5;
     let t7 = (t0 + t1) * t6;
-    let t8 = 1.0 / (t0 - t5 * t7 * t7);
+    let t8 = 1.0 / fma(-t5 * t7, t7, t0);
     let t9 = -t7;
-    let t10 = t6 + t8 * t9 * t9;
+    let t10 = fma(t8 * t9, t9, t6);
     let t11 = t8 * t9;
     let t12 = 1.0 / p.r_weight[0];
     let t13 = 1.0 / p.r_weight[1];
     let t14 = -t3;
-    let t15 = t8 * (t4 - t7 * t14);
+    let t15 = t8 * fma(-t7, t14, t4);
     let t16 = -t3 - t4;
     let t17 = t8 * (-t7 * t16);
-    let t18 = -(t6 * t14 - t7 * t15);
-    let t19 = -(t6 * t16 - t7 * t17);
+    let t18 = -fma(-t7, t15, t6 * t14);
+    let t19 = -fma(-t7, t17, t6 * t16);
     let t20 = -t15;
     let t21 = -t17;
-    let t22 = t10 * t10 * t12 + t11 * t11 * t13;
-    let t23 = t10 * t11 * t12 + t8 * t11 * t13;
-    let t24 = t11 * t11 * t12 + t8 * t8 * t13;
-    let t25 = s23 * t22 + s24 * t23;
-    let t26 = s23 * t23 + s24 * t24;
+    let t22 = fma(t11 * t11, t13, t10 * t10 * t12);
+    let t23 = fma(t8 * t11, t13, t10 * t11 * t12);
+    let t24 = fma(t8 * t8, t13, t11 * t11 * t12);
+    let t25 = fma(s24, t23, s23 * t22);
+    let t26 = fma(s24, t24, s23 * t23);
     let t27 = s34 * t23;
-    let t28 = s33 * t22 + t27;
-    let t29 = s33 * t23 + s34 * t24;
-    let t30 = s34 * t22 + s44 * t23;
-    let t31 = t27 + s44 * t24;
+    let t28 = fma(s33, t22, t27);
+    let t29 = fma(s34, t24, s33 * t23);
+    let t30 = fma(s44, t23, s34 * t22);
+    let t31 = fma(s44, t24, t27);
+    let t0_f = fma(-s14, t20, fma(-s13, t18, fma(s13, t28, -s11)));
+    let t1_f = fma(-s14, t21, fma(-s13, t19, fma(s13, t30, -s12)));
+    let t2_f = fma(-s24, t20, fma(-s23, t18, fma(s23, t28, -s12)));
+    let t3_f = fma(-s24, t21, fma(-s23, t19, fma(s23, t30, -s22)));
+    let t4_f = fma(
+        -2.0 * s34,
+        t20,
+        fma(-2.0 * s33, t18, fma(-2.0, s13, s33 * t28) - p.q_weight[2]),
+    );
+    let t5_f = fma(-s34, t21, fma(-s33, t19, fma(s33, t30, -s14) - s23));
+    let t6_f = fma(
+        -2.0 * s44,
+        t21,
+        fma(-2.0 * s34, t19, fma(-2.0, s24, s34 * t30) - p.q_weight[3]),
+    );
     [
-        s13 * (s13 * t22 + s14 * t23) - p.q_weight[0] + s14 * (s13 * t23 + s14 * t24),
-        s13 * t25 + s14 * t26,
-        s13 * t28 - s11 - s13 * t18 - s14 * t20 + s14 * t29,
-        s13 * t30 - s12 - s13 * t19 - s14 * t21 + s14 * t31,
-        s23 * t25 - p.q_weight[1] + s24 * t26,
-        s23 * t28 - s12 - s23 * t18 - s24 * t20 + s24 * t29,
-        s23 * t30 - s22 - s23 * t19 - s24 * t21 + s24 * t31,
-        s33 * t28 - 2.0 * s13 - p.q_weight[2] - 2.0 * s33 * t18 - 2.0 * s34 * t20
-            + s34 * t29,
-        s33 * t30 - s14 - s23 - s33 * t19 - s34 * t21 - s34 * t18 - s44 * t20
-            + s34 * t31,
-        s34 * t30 - 2.0 * s24 - p.q_weight[3] - 2.0 * s34 * t19 - 2.0 * s44 * t21
-            + s44 * t31,
+        fma(
+            s14,
+            fma(s14, t24, s13 * t23),
+            fma(s13, fma(s14, t23, s13 * t22), -p.q_weight[0]),
+        ),
+        fma(s14, t26, s13 * t25),
+        fma(s14, t29, t0_f),
+        fma(s14, t31, t1_f),
+        fma(s24, t26, fma(s23, t25, -p.q_weight[1])),
+        fma(s24, t29, t2_f),
+        fma(s24, t31, t3_f),
+        fma(s34, t29, t4_f),
+        fma(s34, t31, fma(-s44, t20, fma(-s34, t18, t5_f))),
+        fma(s44, t31, t6_f),
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -246,19 +272,23 @@ pub fn control(
     let t1 = p.m2 * p.l2 * p.l2;
     let t2 = p.m2 * p.l1 * p.l2 * q2.cos();
     let t3 = p.m2 * p.l2 * p.g * (q1 + q2).cos();
-    let t4 = p.l1 * p.l1 * t0 + t1 + 2.0 * t2;
+    let t4 = fma(2.0, t2, fma(p.l1 * p.l1, t0, t1));
     let t5 = 1.0 / t4;
     let t6 = (t1 + t2) * t5;
     let t7 = q1 - x_ref[0];
     let t8 = q2 - x_ref[1];
     let t9 = dq1 - x_ref[2];
     let t10 = dq2 - x_ref[3];
-    let t11 = s13 * t7 + s23 * t8 + s33 * t9 + s34 * t10;
-    let t12 = (1.0 / (t1 - t4 * t6 * t6))
-        * (s14 * t7 + s24 * t8 + s34 * t9 + s44 * t10 - t6 * t11);
+    let t11 = fma(s34, t10, fma(s33, t9, fma(s23, t8, s13 * t7)));
+    let t0_f = fma(s44, t10, fma(s34, t9, fma(s24, t8, s14 * t7)));
+    let t12 = (1.0 / fma(-t4 * t6, t6, t1)) * fma(-t6, t11, t0_f);
     [
-        p.l1 * p.g * t0 * q1.cos() + t3 - (1.0 / p.r_weight[0]) * (t5 * t11 - t6 * t12),
-        t3 - (1.0 / p.r_weight[1]) * t12,
+        fma(
+            -1.0 / p.r_weight[0],
+            fma(-t6, t12, t5 * t11),
+            fma(p.l1 * p.g * t0, q1.cos(), t3),
+        ),
+        fma(-1.0 / p.r_weight[1], t12, t3),
     ]
 }
 /// ∂Ṡ/∂s of `riccati_rhs`, row k = packed Ṡ entry, column l = packed S entry.
@@ -286,26 +316,26 @@ pub fn riccati_jacobian_s(
     let t2 = q2.sin();
     let t3 = dq2 * p.m2 * p.l1 * p.l2 * t2;
     let t4 = dq1 * p.m2 * p.l1 * p.l2 * t2;
-    let t5 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t1;
+    let t5 = fma(2.0, t1, fma(p.l1 * p.l1, p.m1 + p.m2, t0));
     let t6 = 1.0 / t5;
     let t7 = (t0 + t1) * t6;
-    let t8 = 1.0 / (t0 - t5 * t7 * t7);
+    let t8 = 1.0 / fma(-t5 * t7, t7, t0);
     let t9 = -t7;
-    let t10 = t6 + t8 * t9 * t9;
+    let t10 = fma(t8 * t9, t9, t6);
     let t11 = t8 * t9;
     let t12 = 1.0 / p.r_weight[0];
     let t13 = 1.0 / p.r_weight[1];
     let t14 = -t3;
-    let t15 = t8 * (t4 - t7 * t14);
+    let t15 = t8 * fma(-t7, t14, t4);
     let t16 = -t3 - t4;
     let t17 = t8 * (-t7 * t16);
-    let t18 = -(t6 * t14 - t7 * t15);
-    let t19 = -(t6 * t16 - t7 * t17);
+    let t18 = -fma(-t7, t15, t6 * t14);
+    let t19 = -fma(-t7, t17, t6 * t16);
     let t20 = -t15;
     let t21 = -t17;
-    let t22 = t10 * t10 * t12 + t11 * t11 * t13;
-    let t23 = t10 * t11 * t12 + t8 * t11 * t13;
-    let t24 = t11 * t11 * t12 + t8 * t8 * t13;
+    let t22 = fma(t11 * t11, t13, t10 * t10 * t12);
+    let t23 = fma(t8 * t11, t13, t10 * t11 * t12);
+    let t24 = fma(t8 * t8, t13, t11 * t11 * t12);
     let t25 = s13 * t22;
     let t26 = s14 * t23;
     let t27 = t25 + t26;
@@ -333,8 +363,8 @@ pub fn riccati_jacobian_s(
         [
             0.0,
             0.0,
-            2.0 * t25 + 2.0 * t26,
-            2.0 * t28 + 2.0 * t29,
+            fma(2.0, t26, 2.0 * t25),
+            fma(2.0, t29, 2.0 * t28),
             0.0,
             0.0,
             0.0,
@@ -351,8 +381,8 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             0.0,
-            2.0 * t31 + 2.0 * t32,
-            2.0 * t34 + 2.0 * t35,
+            fma(2.0, t32, 2.0 * t31),
+            fma(2.0, t35, 2.0 * t34),
             0.0,
             0.0,
             0.0,
@@ -367,8 +397,8 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             0.0,
-            2.0 * t37 - 2.0 * t18 + 2.0 * t38,
-            2.0 * t39 - 2.0 * t20 + 2.0 * t40,
+            fma(2.0, t38, fma(-2.0, t18, 2.0 * t37)),
+            fma(2.0, t40, fma(-2.0, t20, 2.0 * t39)),
             0.0,
         ],
         [
@@ -380,7 +410,7 @@ pub fn riccati_jacobian_s(
             -1.0,
             0.0,
             t46,
-            t37 - t18 - t21 + 2.0 * t38 + t43,
+            fma(2.0, t38, t37 - t18 - t21) + t43,
             t45,
         ],
         [
@@ -392,8 +422,8 @@ pub fn riccati_jacobian_s(
             0.0,
             -2.0,
             0.0,
-            2.0 * t41 - 2.0 * t19 + 2.0 * t42,
-            2.0 * t38 - 2.0 * t21 + 2.0 * t43,
+            fma(2.0, t42, fma(-2.0, t19, 2.0 * t41)),
+            fma(2.0, t43, fma(-2.0, t21, 2.0 * t38)),
         ],
     ]
 }
@@ -421,92 +451,107 @@ pub fn riccati_jacobian_x(
     let t5 = p.m2 * p.l1 * p.l2 * t4;
     let t6 = dq2 * p.m2 * p.l1 * p.l2 * t4;
     let t7 = dq1 * p.m2 * p.l1 * p.l2 * t4;
-    let t8 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t2;
+    let t8 = fma(2.0, t2, fma(p.l1 * p.l1, p.m1 + p.m2, t0));
     let t9 = 1.0 / t8;
     let t10 = t3 * t9;
-    let t11 = t0 - t8 * t10 * t10;
+    let t11 = fma(-t8 * t10, t10, t0);
     let t12 = 1.0 / t11;
     let t13 = -t10;
-    let t14 = t9 + t12 * t13 * t13;
+    let t14 = fma(t12 * t13, t13, t9);
     let t15 = t12 * t13;
     let t16 = 1.0 / p.r_weight[0];
     let t17 = 1.0 / p.r_weight[1];
     let t18 = -t6;
-    let t19 = t7 - t10 * t18;
+    let t19 = fma(-t10, t18, t7);
     let t20 = -t6 - t7;
     let t21 = -t10 * t20;
     let t22 = -2.0 * t5;
     let t23 = -t22 / (t8 * t8);
-    let t24 = t3 * t23 - p.m2 * p.l1 * p.l2 * t4 * t9;
-    let t25 = -(-t10 * t10 * t22 - 2.0 * t8 * t10 * t24) / (t11 * t11);
+    let t24 = fma(-p.m2 * p.l1 * p.l2 * t4, t9, t3 * t23);
+    let t25 = -fma(-2.0 * t8 * t10, t24, -t10 * t10 * t22) / (t11 * t11);
     let t26 = dq2 * p.m2 * p.l1 * p.l2 * t1;
     let t27 = dq1 * p.m2 * p.l1 * p.l2 * t1;
     let t28 = -t24;
-    let t29 = t23 + t13 * t13 * t25 + 2.0 * t12 * t13 * t28;
-    let t30 = t13 * t25 + t12 * t28;
-    let t31 = 2.0 * t14 * t16 * t29 + 2.0 * t15 * t17 * t30;
-    let t32 = t15 * t16 * t29 + t14 * t16 * t30 + t15 * t17 * t25 + t12 * t17 * t30;
-    let t33 = 2.0 * t15 * t16 * t30 + 2.0 * t12 * t17 * t25;
-    let t34 = s23 * t31 + s24 * t32;
-    let t35 = s23 * t32 + s24 * t33;
+    let t29 = fma(2.0 * t12 * t13, t28, fma(t13 * t13, t25, t23));
+    let t30 = fma(t12, t28, t13 * t25);
+    let t31 = fma(2.0 * t15 * t17, t30, 2.0 * t14 * t16 * t29);
+    let t32 = fma(
+        t12 * t17,
+        t30,
+        fma(t15 * t17, t25, fma(t14 * t16, t30, t15 * t16 * t29)),
+    );
+    let t33 = fma(2.0 * t12 * t17, t25, 2.0 * t15 * t16 * t30);
+    let t34 = fma(s24, t32, s23 * t31);
+    let t35 = fma(s24, t33, s23 * t32);
     let t36 = -t26;
-    let t37 = t19 * t25 + t12 * (t27 - t18 * t24 - t10 * t36);
-    let t38 = -(t18 * t23 + t9 * t36 - (t12 * t19) * t24 - t10 * t37);
+    let t37 = fma(t12, fma(-t10, t36, fma(-t18, t24, t27)), t19 * t25);
+    let t38 = -fma(-t10, t37, fma(-t12 * t19, t24, fma(t9, t36, t18 * t23)));
     let t39 = -t37;
     let t40 = s34 * t32;
-    let t41 = s33 * t31 + t40;
-    let t42 = s33 * t32 + s34 * t33;
+    let t41 = fma(s33, t31, t40);
+    let t42 = fma(s34, t33, s33 * t32);
     let t43 = t12 * t5;
     let t44 = -(-t10 * t43);
     let t45 = -t43;
     let t46 = -t5;
     let t47 = t12 * (-t10 * t46);
-    let t48 = -(t9 * t46 - t10 * t47);
+    let t48 = -fma(-t10, t47, t9 * t46);
     let t49 = -t47;
-    let t50 = -s13 * t48 - s14 * t49;
+    let t50 = fma(-s14, t49, -s13 * t48);
     let t51 = -t26 - t27;
-    let t52 = t21 * t25 + t12 * (-t20 * t24 - t10 * t51);
-    let t53 = -(t20 * t23 + t9 * t51 - (t12 * t21) * t24 - t10 * t52);
+    let t52 = fma(t12, fma(-t10, t51, -t20 * t24), t21 * t25);
+    let t53 = -fma(-t10, t52, fma(-t12 * t21, t24, fma(t9, t51, t20 * t23)));
     let t54 = -t52;
-    let t55 = s34 * t31 + s44 * t32;
-    let t56 = t40 + s44 * t33;
-    let t57 = -s23 * t48 - s24 * t49;
+    let t55 = fma(s44, t32, s34 * t31);
+    let t56 = fma(s44, t33, t40);
+    let t57 = fma(-s24, t49, -s23 * t48);
     let t58 = s33 * t48;
     let t59 = s34 * t49;
     let t60 = s34 * t48;
     let t61 = s44 * t49;
-    let t62 = -2.0 * t60 - 2.0 * t61;
+    let t62 = fma(-2.0, t61, -2.0 * t60);
+    let t0_f = fma(-s34, t38, fma(-s34, t54, fma(-s33, t53, s33 * t55)));
     [
-        [0.0, s13 * (s13 * t31 + s14 * t32) + s14 * (s13 * t32 + s14 * t33), 0.0, 0.0],
-        [0.0, s13 * t34 + s14 * t35, 0.0, 0.0],
         [
             0.0,
-            s13 * t41 - s13 * t38 - s14 * t39 + s14 * t42,
-            -s13 * t44 - s14 * t45,
+            fma(s14, fma(s14, t33, s13 * t32), s13 * fma(s14, t32, s13 * t31)),
+            0.0,
+            0.0,
+        ],
+        [0.0, fma(s14, t35, s13 * t34), 0.0, 0.0],
+        [
+            0.0,
+            fma(s14, t42, fma(-s14, t39, fma(-s13, t38, s13 * t41))),
+            fma(-s14, t45, -s13 * t44),
             t50,
         ],
-        [0.0, s13 * t55 - s13 * t53 - s14 * t54 + s14 * t56, t50, t50],
-        [0.0, s23 * t34 + s24 * t35, 0.0, 0.0],
+        [0.0, fma(s14, t56, fma(-s14, t54, fma(-s13, t53, s13 * t55))), t50, t50],
+        [0.0, fma(s24, t35, s23 * t34), 0.0, 0.0],
         [
             0.0,
-            s23 * t41 - s23 * t38 - s24 * t39 + s24 * t42,
-            -s23 * t44 - s24 * t45,
+            fma(s24, t42, fma(-s24, t39, fma(-s23, t38, s23 * t41))),
+            fma(-s24, t45, -s23 * t44),
             t57,
         ],
-        [0.0, s23 * t55 - s23 * t53 - s24 * t54 + s24 * t56, t57, t57],
+        [0.0, fma(s24, t56, fma(-s24, t54, fma(-s23, t53, s23 * t55))), t57, t57],
         [
             0.0,
-            s33 * t41 - 2.0 * s33 * t38 - 2.0 * s34 * t39 + s34 * t42,
-            -2.0 * s33 * t44 - 2.0 * s34 * t45,
-            -2.0 * t58 - 2.0 * t59,
+            fma(s34, t42, fma(-2.0 * s34, t39, fma(-2.0 * s33, t38, s33 * t41))),
+            fma(-2.0 * s34, t45, -2.0 * s33 * t44),
+            fma(-2.0, t59, -2.0 * t58),
         ],
         [
             0.0,
-            s33 * t55 - s33 * t53 - s34 * t54 - s34 * t38 - s44 * t39 + s34 * t56,
-            -t58 - t59 - s34 * t44 - s44 * t45,
+            fma(s34, t56, fma(-s44, t39, t0_f)),
+            fma(-s44, t45, fma(-s34, t44, -t58 - t59)),
             -t58 - t59 - t60 - t61,
         ],
-        [0.0, s34 * t55 - 2.0 * s34 * t53 - 2.0 * s44 * t54 + s44 * t56, t62, t62],
+        [
+            0.0,
+            fma(s44, t56, fma(-2.0 * s44, t54, fma(-2.0 * s34, t53, s34 * t55))),
+            t62,
+            t62,
+        ],
     ]
 }
 /// (∂ẋ/∂x, ∂ẋ/∂u) of `dynamics` (eq. 6).
@@ -530,41 +575,54 @@ pub fn dynamics_jacobian(
     let t8 = dq2 * p.m2 * p.l1 * p.l2 * t7;
     let t9 = dq1 * p.m2 * p.l1 * p.l2 * t7;
     let t10 = p.m2 * p.l2 * p.g * t5.cos();
-    let t11 = p.l1 * p.l1 * t0 + t1 + 2.0 * t3;
+    let t11 = fma(2.0, t3, fma(p.l1 * p.l1, t0, t1));
     let t12 = 1.0 / t11;
     let t13 = t4 * t12;
-    let t14 = t1 - t11 * t13 * t13;
+    let t14 = fma(-t11 * t13, t13, t1);
     let t15 = 1.0 / t14;
     let t16 = t15 * (-t13);
-    let t17 = u[0] - p.l1 * p.g * t0 * q1.cos() - t10
-        + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t7 - dq2 * (-t8 - t9);
-    let t18 = u[1] - t10 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t7 - t13 * t17;
+    let t17 = fma(
+        -dq2,
+        -t8 - t9,
+        fma(
+            dq1 * dq2 * p.m2 * p.l1 * p.l2,
+            t7,
+            fma(-p.l1 * p.g * t0, q1.cos(), u[0]) - t10,
+        ),
+    );
+    let t18 = fma(-t13, t17, fma(-dq1 * dq1 * p.m2 * p.l1 * p.l2, t7, u[1] - t10));
     let t19 = -2.0 * p.m2 * p.l1 * p.l2 * t7;
     let t20 = -t19 / (t11 * t11);
-    let t21 = t4 * t20 - p.m2 * p.l1 * p.l2 * t7 * t12;
-    let t22 = p.l1 * p.g * t0 * q1.sin() + t6;
-    let t23 = t15 * (t6 - t13 * t22);
-    let t24 = t6 + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t2
-        - dq2 * (-dq2 * p.m2 * p.l1 * p.l2 * t2 - dq1 * p.m2 * p.l1 * p.l2 * t2);
-    let t25 = t18 * (-(-t13 * t13 * t19 - 2.0 * t11 * t13 * t21) / (t14 * t14))
-        + t15 * (t6 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t2 - t17 * t21 - t13 * t24);
+    let t21 = fma(-p.m2 * p.l1 * p.l2 * t7, t12, t4 * t20);
+    let t22 = fma(p.l1 * p.g * t0, q1.sin(), t6);
+    let t23 = t15 * fma(-t13, t22, t6);
+    let t24 = fma(
+        -dq2,
+        fma(-dq1 * p.m2 * p.l1 * p.l2, t2, -dq2 * p.m2 * p.l1 * p.l2 * t2),
+        fma(dq1 * dq2 * p.m2 * p.l1 * p.l2, t2, t6),
+    );
+    let t25 = fma(
+        t15,
+        fma(-t13, t24, fma(-t17, t21, fma(-dq1 * dq1 * p.m2 * p.l1 * p.l2, t2, t6))),
+        t18 * (-fma(-2.0 * t11 * t13, t21, -t13 * t13 * t19) / (t14 * t14)),
+    );
     let t26 = 2.0 * t8;
-    let t27 = t15 * (-2.0 * t9 - t13 * t26);
-    let t28 = 2.0 * t8 + 2.0 * t9;
+    let t27 = t15 * fma(-t13, t26, -2.0 * t9);
+    let t28 = fma(2.0, t9, 2.0 * t8);
     let t29 = t15 * (-t13 * t28);
     (
         [
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
             [
-                t12 * t22 - t13 * t23,
-                t17 * t20 + t12 * t24 - (t15 * t18) * t21 - t13 * t25,
-                t12 * t26 - t13 * t27,
-                t12 * t28 - t13 * t29,
+                fma(-t13, t23, t12 * t22),
+                fma(-t13, t25, fma(-t15 * t18, t21, fma(t12, t24, t17 * t20))),
+                fma(-t13, t27, t12 * t26),
+                fma(-t13, t29, t12 * t28),
             ],
             [t23, t25, t27, t29],
         ],
-        [[0.0, 0.0], [0.0, 0.0], [t12 - t13 * t16, -t13 * t15], [t16, t15]],
+        [[0.0, 0.0], [0.0, 0.0], [fma(-t13, t16, t12), -t13 * t15], [t16, t15]],
     )
 }
 /// ∂u/∂x of `control` (eq. 33), with x_ref and S held fixed.
@@ -591,35 +649,39 @@ pub fn control_jacobian(
     let t3 = t1 + t2;
     let t4 = p.m2 * p.l2 * p.g * (q1 + q2).sin();
     let t5 = q2.sin();
-    let t6 = p.l1 * p.l1 * t0 + t1 + 2.0 * t2;
+    let t6 = fma(2.0, t2, fma(p.l1 * p.l1, t0, t1));
     let t7 = 1.0 / t6;
     let t8 = t3 * t7;
-    let t9 = t1 - t6 * t8 * t8;
+    let t9 = fma(-t6 * t8, t8, t1);
     let t10 = 1.0 / t9;
     let t11 = 1.0 / p.r_weight[0];
     let t12 = 1.0 / p.r_weight[1];
-    let t13 = t10 * (s14 - s13 * t8);
-    let t14 = t10 * (s34 - s33 * t8);
-    let t15 = t10 * (s44 - s34 * t8);
+    let t13 = t10 * fma(-s13, t8, s14);
+    let t14 = t10 * fma(-s33, t8, s34);
+    let t15 = t10 * fma(-s34, t8, s44);
     let t16 = q1 - x_ref[0];
     let t17 = q2 - x_ref[1];
     let t18 = dq1 - x_ref[2];
     let t19 = dq2 - x_ref[3];
-    let t20 = s13 * t16 + s23 * t17 + s33 * t18 + s34 * t19;
-    let t21 = s14 * t16 + s24 * t17 + s34 * t18 + s44 * t19 - t8 * t20;
+    let t20 = fma(s34, t19, fma(s33, t18, fma(s23, t17, s13 * t16)));
+    let t0_f = fma(s44, t19, fma(s34, t18, fma(s24, t17, s14 * t16)));
+    let t21 = fma(-t8, t20, t0_f);
     let t22 = -2.0 * p.m2 * p.l1 * p.l2 * t5;
     let t23 = -t22 / (t6 * t6);
-    let t24 = t3 * t23 - p.m2 * p.l1 * p.l2 * t5 * t7;
-    let t25 = t21 * (-(-t8 * t8 * t22 - 2.0 * t6 * t8 * t24) / (t9 * t9))
-        + t10 * (s24 - s23 * t8 - t20 * t24);
+    let t24 = fma(-p.m2 * p.l1 * p.l2 * t5, t7, t3 * t23);
+    let t25 = fma(
+        t10,
+        fma(-t20, t24, fma(-s23, t8, s24)),
+        t21 * (-fma(-2.0 * t6 * t8, t24, -t8 * t8 * t22) / (t9 * t9)),
+    );
     [
         [
-            -p.l1 * p.g * t0 * q1.sin() - t4 - t11 * (s13 * t7 - t8 * t13),
-            -t4 - t11 * (s23 * t7 + t20 * t23 - (t10 * t21) * t24 - t8 * t25),
-            -t11 * (s33 * t7 - t8 * t14),
-            -t11 * (s34 * t7 - t8 * t15),
+            fma(-t11, fma(-t8, t13, s13 * t7), -p.l1 * p.g * t0 * q1.sin() - t4),
+            fma(-t11, fma(-t8, t25, fma(-t10 * t21, t24, fma(t20, t23, s23 * t7))), -t4),
+            -t11 * fma(-t8, t14, s33 * t7),
+            -t11 * fma(-t8, t15, s34 * t7),
         ],
-        [-t4 - t12 * t13, -t4 - t12 * t25, -t12 * t14, -t12 * t15],
+        [fma(-t12, t13, -t4), fma(-t12, t25, -t4), -t12 * t14, -t12 * t15],
     ]
 }
 /// Q and R of the parameters as full symmetric matrices (a full weight's upper triangle mirrored).
@@ -657,4 +719,13 @@ pub fn unpack(s: &[f64; RICCATI]) -> [[f64; STATE]; STATE] {
         [s[2], s[5], s[7], s[8]],
         [s[3], s[6], s[8], s[9]],
     ]
+}
+/// `a·b + c`: one fused multiply-add (`f64::mul_add`) where the target
+/// has FMA (`-C target-cpu=native` on current x86-64; every aarch64),
+/// else `a * b + c` with its two roundings.
+#[inline(always)]
+#[allow(dead_code)]
+fn fma(a: f64, b: f64, c: f64) -> f64 {
+    #[cfg(any(target_feature = "fma", target_arch = "aarch64"))] { a.mul_add(b, c) }
+    #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))] { a * b + c }
 }

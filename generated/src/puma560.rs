@@ -198,14 +198,14 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let t38 = p.i5xx - p.i5zz - p.i6zz + t34 + t35 + t37;
     let t39 = t7 * t38;
     let t40 = t7 * t7 * t38;
-    let t41 = 2.0 * t32 - 1.0;
+    let t41 = fma(2.0, t32, -1.0);
     let t42 = p.i6xx * t41;
-    let t43 = 1.0 - 2.0 * t32;
+    let t43 = fma(-2.0, t32, 1.0);
     let t44 = p.i6yy * t43;
     let t45 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t42 + t44;
     let t46 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t40 + t42 + t44;
     let t47 = p.i6yy - p.i6xx;
-    let t48 = t5 * (t5 * t46 + 2.0 * t4 * t6 * t8 * t9 * t47);
+    let t48 = t5 * fma(2.0 * t4 * t6 * t8 * t9, t47, t5 * t46);
     let t49 = p.i6xx * (t32 - 1.0);
     let t50 = p.i5zz - p.i5xx + p.i6zz - t34 - t35 + t49;
     let t51 = t7 * t50;
@@ -214,17 +214,21 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let t54 = -p.m3 - p.m4 - p.m5 - p.m6;
     let t55 = p.a3 * t54;
     let t56 = p.m3 * p.r3x;
-    let t57 = p.a3 * (t55 - 2.0 * t56);
+    let t57 = p.a3 * fma(-2.0, t56, t55);
     let t58 = p.m4 + p.m5 + p.m6;
     let t59 = p.d4 * t58;
     let t60 = p.m4 * p.r4y;
     let t61 = p.m6 * p.r6z * t6;
-    let t62 = p.d4 * (t59 + 2.0 * t60 + 2.0 * t61);
+    let t62 = p.d4 * fma(2.0, t61, fma(2.0, t60, t59));
     let t63 = p.r3x * p.r3x;
     let t64 = p.m3 * (t26 - t63);
     let t65 = p.m4 * p.r4y * p.r4y;
-    let t66 = p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t34 + t35
-        + t37 + t48 + 2.0 * t53 + t57 + t62 + t64 + t65;
+    let t66 = fma(
+        2.0,
+        t53,
+        p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t34 + t35 + t37
+            + t48,
+    ) + t57 + t62 + t64 + t65;
     let t67 = t6 * t50;
     let t68 = p.d4 * p.m6 * p.r6z;
     let t69 = t67 - t68;
@@ -232,20 +236,31 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let t71 = p.m3 * p.r3z;
     let t72 = t59 + t60 + t61 + t71;
     let t73 = p.m3 * p.r3x * p.r3z;
-    let t74 = t7 * (t4 * t69 + t5 * t8 * t9 * t70) + p.a3 * t72 + t73;
+    let t74 = fma(p.a3, t72, t7 * fma(t5 * t8 * t9, t70, t4 * t69)) + t73;
     let t75 = p.m6 * p.r6z * t4 * t7;
     let t76 = t55 - t56 + t75;
     let t77 = t5
-        * (t5
-            * (p.i4xx - p.i4zz + p.i5xx - p.i5yy + t7 * t7 * t50 + p.i6xx * t43
-                + p.i6yy * t41) + 2.0 * t4 * t6 * t8 * t9 * t70);
+        * fma(
+            2.0 * t4 * t6 * t8 * t9,
+            t70,
+            t5
+                * fma(
+                    p.i6yy,
+                    t41,
+                    fma(
+                        p.i6xx,
+                        t43,
+                        fma(t7 * t7, t50, p.i4xx - p.i4zz + p.i5xx - p.i5yy),
+                    ),
+                ),
+        );
     let t78 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
     let t79 = p.d4 * (-p.m4 - p.m5 - p.m6);
     let t80 = t2 * t76;
     let t81 = p.m2 * p.r2x;
     let t82 = p.r2x * p.r2x;
-    let t83 = t68 + t6 * t38;
-    let t84 = t4 * t83 + t5 * t8 * t9 * t47;
+    let t83 = fma(t6, t38, t68);
+    let t84 = fma(t5 * t8 * t9, t47, t4 * t83);
     let t85 = t7 * t84;
     let t86 = t79 - t60 - t61 - t71;
     let t87 = t2 * t86;
@@ -254,81 +269,201 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let t90 = p.a2 * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6);
     let t91 = p.m6 * p.r6z * (t27 - t28);
     let t92 = t5 * t6 * t8 * t9 * t70;
-    let t93 = t6 * t8 * t9 * t47 + t5 * (t4 * t46 - t33 + 2.0 * t92) + p.d3 * t76
-        + p.m3 * p.r3y * t25;
+    let t93 = fma(
+        p.m3 * p.r3y,
+        t25,
+        fma(p.d3, t76, fma(t5, fma(2.0, t92, fma(t4, t46, -t33)), t6 * t8 * t9 * t47)),
+    );
     let t94 = p.m3 * p.r3y * p.r3z;
     let t95 = t4 * t8 * t9 * t47;
-    let t96 = t7 * (t5 * t69 + t95);
-    let t97 = t1
-        * (t2 * t93 + t3 * (t7 * (t5 * t83 + t4 * t8 * t9 * t70) + p.d3 * t72 - t94)
-            + p.a2 * (p.d3 * t54 - p.m2 * p.r2z + p.m3 * p.r3y - p.m6 * p.r6z * t5 * t7)
-            - p.m2 * p.r2x * p.r2z)
-        + t0 * (t3 * t93 + t2 * (t94 + t96 + p.d3 * t86) - p.m2 * p.r2y * p.r2z);
-    let t98 = t4 * t7 * t38 - p.a3 * p.m6 * p.r6z;
-    let t99 = t5
-        * (t7 * (t0 * (t2 * t69 + t3 * t98) + t1 * (t2 * t98 + t3 * t83))
-            + t4 * (t0 * t3 * t45 + t1 * t2 * t45)
-            + 2.0 * t5 * t6 * t8 * t9 * (p.i6xx * (t10 + t11) + p.i6yy * (-t10 - t11)))
-        + p.d3 * (t0 * (t87 + t3 * t76) + t1 * (t80 + t3 * t72))
-        + t8 * t9
-            * (p.i6xx * (t0 * t16 + t1 * (t20 - t21))
-                + p.i6yy * (t1 * t22 + t0 * (t14 + t15)))
-        + p.m3 * p.r3y * (t0 * (t3 * t25 + p.r3z * t2) + t1 * (t2 * t25 - p.r3z * t3));
-    let t100 = t7
-        * (t0 * (t3 * t84 + t2 * (t39 + t91) - p.a2 * p.m6 * p.r6z * t4)
-            + t1 * (t2 * t84 + t3 * (t51 + p.m6 * p.r6z * (t28 - t27))))
-        + t0 * t2 * (p.i4yy + p.i5zz + p.i6zz) + t1 * t3 * (-p.i4yy - p.i5zz - p.i6zz);
+    let t96 = t7 * fma(t5, t69, t95);
+    let t97 = fma(
+        t0,
+        fma(-p.m2 * p.r2y, p.r2z, fma(t2, fma(p.d3, t86, t94 + t96), t3 * t93)),
+        t1
+            * fma(
+                -p.m2 * p.r2x,
+                p.r2z,
+                fma(
+                    p.a2,
+                    fma(
+                        -p.m6 * p.r6z * t5,
+                        t7,
+                        fma(p.m3, p.r3y, fma(-p.m2, p.r2z, p.d3 * t54)),
+                    ),
+                    fma(
+                        t3,
+                        fma(p.d3, t72, t7 * fma(t4 * t8 * t9, t70, t5 * t83)) - t94,
+                        t2 * t93,
+                    ),
+                ),
+            ),
+    );
+    let t98 = fma(-p.a3 * p.m6, p.r6z, t4 * t7 * t38);
+    let t99 = fma(
+        p.m3 * p.r3y,
+        fma(t1, fma(-p.r3z, t3, t2 * t25), t0 * fma(p.r3z, t2, t3 * t25)),
+        fma(
+            t8 * t9,
+            fma(
+                p.i6yy,
+                fma(t0, t14 + t15, t1 * t22),
+                p.i6xx * fma(t1, t20 - t21, t0 * t16),
+            ),
+            fma(
+                p.d3,
+                fma(t1, fma(t3, t72, t80), t0 * fma(t3, t76, t87)),
+                t5
+                    * fma(
+                        2.0 * t5 * t6 * t8 * t9,
+                        fma(p.i6yy, -t10 - t11, p.i6xx * (t10 + t11)),
+                        fma(
+                            t4,
+                            fma(t1 * t2, t45, t0 * t3 * t45),
+                            t7
+                                * fma(
+                                    t1,
+                                    fma(t3, t83, t2 * t98),
+                                    t0 * fma(t3, t98, t2 * t69),
+                                ),
+                        ),
+                    ),
+            ),
+        ),
+    );
+    let t100 = fma(
+        t1 * t3,
+        -p.i4yy - p.i5zz - p.i6zz,
+        fma(
+            t0 * t2,
+            p.i4yy + p.i5zz + p.i6zz,
+            t7
+                * fma(
+                    t1,
+                    fma(t3, fma(p.m6 * p.r6z, t28 - t27, t51), t2 * t84),
+                    t0 * fma(-p.a2 * p.m6 * p.r6z, t4, fma(t2, t39 + t91, t3 * t84)),
+                ),
+        ),
+    );
     let t101 = p.i6yy * t36;
-    let t102 = p.i5yy + t31 + p.m6 * p.r6z * (p.r6z + p.d4 * t6) + t101;
+    let t102 = fma(p.m6 * p.r6z, fma(p.d4, t6, p.r6z), p.i5yy + t31) + t101;
     let t103 = t13 - t12;
-    let t104 = t5
-        * (t0 * (t3 * t102 + p.m6 * p.r6z * t6 * (-p.a2 - p.a3 * t2))
-            + t1 * (t2 * t102 + p.a3 * p.m6 * p.r6z * t3 * t6))
-        + t8 * t9
-            * (p.i6xx * (t0 * (-t17 - t18) + t1 * t103)
-                + p.i6yy * (t1 * (t12 - t13) + t0 * t19))
-        + p.d3 * p.m6 * p.r6z * (t1 * t19 + t0 * t103);
-    let t105 = p.i6zz * (t1 * t16 + t0 * t22);
+    let t104 = fma(
+        p.d3 * p.m6 * p.r6z,
+        fma(t0, t103, t1 * t19),
+        fma(
+            t8 * t9,
+            fma(
+                p.i6yy,
+                fma(t0, t19, t1 * (t12 - t13)),
+                p.i6xx * fma(t1, t103, t0 * (-t17 - t18)),
+            ),
+            t5
+                * fma(
+                    t1,
+                    fma(p.a3 * p.m6 * p.r6z * t3, t6, t2 * t102),
+                    t0 * fma(p.m6 * p.r6z * t6, fma(-p.a3, t2, -p.a2), t3 * t102),
+                ),
+        ),
+    );
+    let t105 = p.i6zz * fma(t0, t22, t1 * t16);
     let t106 = t3 * t86;
-    let t107 = p.a3 * (2.0 * t56 - 2.0 * t75 + t78);
+    let t107 = p.a3 * (fma(-2.0, t75, 2.0 * t56) + t78);
     let t108 = p.m3 * (t26 + t63);
-    let t109 = p.i3yy + p.i4zz + p.i5yy + t31 + t34 + t62 + t65 + t77 + t101 + t107
-        + t108 + p.a2 * (t89 + t106);
-    let t110 = t7 * (t95 + t5 * (t67 + p.m6 * p.r6z * (t24 - p.d4)));
-    let t111 = t92
-        + t4 * (p.i5yy + t31 + t101 + p.m6 * p.r6z * (p.r6z + t6 * (p.d4 - t24)))
-        + p.m6 * p.r6z * t7 * (-p.a3 - p.a2 * t2);
-    let t112 = t92 - t33 + t4 * t102;
+    let t109 = fma(
+        p.a2,
+        t89 + t106,
+        p.i3yy + p.i4zz + p.i5yy + t31 + t34 + t62 + t65 + t77 + t101 + t107 + t108,
+    );
+    let t110 = t7 * fma(t5, fma(p.m6 * p.r6z, t24 - p.d4, t67), t95);
+    let t111 = fma(
+        p.m6 * p.r6z * t7,
+        fma(-p.a2, t2, -p.a3),
+        fma(t4, fma(p.m6 * p.r6z, fma(t6, p.d4 - t24, p.r6z), p.i5yy + t31 + t101), t92),
+    );
+    let t112 = fma(t4, t102, t92 - t33);
     let t113 = t7 * t8 * t9 * t47;
+    let t0_f = fma(
+        p.d4,
+        fma(-2.0, t61, fma(-2.0, t60, t79)),
+        fma(
+            p.a3,
+            fma(2.0, t56, t78),
+            fma(
+                2.0 * t7,
+                t39 - t52,
+                p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t34 - t35
+                    + t49 - t65 + t77,
+            ),
+        ),
+    );
+    let t1_f = fma(
+        p.a2,
+        fma(2.0, t89, 2.0 * t81) + t90,
+        fma(
+            t3,
+            fma(2.0 * p.a2, t86, fma(2.0 * t2, t85 - t73 + t88, t3 * t66)),
+            fma(
+                t1,
+                fma(
+                    2.0 * t0,
+                    fma(
+                        -p.m2 * p.r2x,
+                        p.r2y,
+                        fma(p.a2, fma(-p.m2, p.r2y, t87), t85 - t73) + t88,
+                    ),
+                    fma(
+                        t1,
+                        fma(
+                            p.m2,
+                            t23 - t82,
+                            fma(
+                                p.a2,
+                                fma(
+                                    -2.0,
+                                    t81,
+                                    fma(p.a2, -p.m2 - p.m3 - p.m4 - p.m5 - p.m6, 2.0 * t80),
+                                ),
+                                fma(
+                                    2.0,
+                                    t53,
+                                    p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx
+                                        - p.i5zz - p.i6zz + t34 + t35 + t37 + t48,
+                                ) + t57 + t62 + t64 + t65,
+                            ),
+                        ),
+                        2.0 * t3
+                            * fma(
+                                t1,
+                                fma(
+                                    p.a2,
+                                    t72,
+                                    fma(2.0 * t2, t74, t3 * fma(p.m3, t63 - t26, t0_f)),
+                                ),
+                                t0 * fma(p.a2, t76, fma(2.0 * t3, t74, t2 * t66)),
+                            ),
+                    ),
+                ),
+                p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz,
+            ),
+        ),
+    );
+    let t2_f = fma(
+        p.a3 * p.a3,
+        t58,
+        fma(
+            p.m3,
+            fma(
+                p.r3y,
+                p.r3y,
+                fma(p.d3, fma(-2.0, p.r3y, p.d3), fma(p.a3, fma(2.0, p.r3x, p.a3), t63)),
+            ),
+            fma(t7, fma(2.0, t91, t39), t1_f),
+        ),
+    );
     [
         [
-            p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz
-                + t1
-                    * (2.0 * t3
-                        * (t0 * (t2 * t66 + 2.0 * t3 * t74 + p.a2 * t76)
-                            + t1
-                                * (t3
-                                    * (p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz
-                                        + p.i6zz - t34 - t35 + t49 - t65 + t77
-                                        + 2.0 * t7 * (t39 - t52) + p.a3 * (2.0 * t56 + t78)
-                                        + p.d4 * (t79 - 2.0 * t60 - 2.0 * t61) + p.m3 * (t63 - t26))
-                                    + 2.0 * t2 * t74 + p.a2 * t72))
-                        + t1
-                            * (p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy
-                                + p.i5xx - p.i5zz - p.i6zz + t34 + t35 + t37 + t48
-                                + 2.0 * t53 + t57 + t62 + t64 + t65
-                                + p.a2
-                                    * (2.0 * t80 + p.a2 * (-p.m2 - p.m3 - p.m4 - p.m5 - p.m6)
-                                        - 2.0 * t81) + p.m2 * (t23 - t82))
-                        + 2.0 * t0
-                            * (t85 - t73 + p.a2 * (t87 - p.m2 * p.r2y) + t88
-                                - p.m2 * p.r2x * p.r2y))
-                + t3 * (t3 * t66 + 2.0 * t2 * (t85 - t73 + t88) + 2.0 * p.a2 * t86)
-                + p.a2 * (2.0 * t81 + 2.0 * t89 + t90) + t7 * (t39 + 2.0 * t91)
-                + p.m3
-                    * (t63 + p.a3 * (p.a3 + 2.0 * p.r3x) + p.d3 * (p.d3 - 2.0 * p.r3y)
-                        + p.r3y * p.r3y) + p.a3 * p.a3 * t58 + p.d3 * p.d3 * t58
-                + p.m2 * (t82 + p.r2z * p.r2z),
+            fma(p.m2, fma(p.r2z, p.r2z, t82), fma(p.d3 * p.d3, t58, t2_f)),
             t97,
             t99,
             t100,
@@ -337,9 +472,16 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
         ],
         [
             t97,
-            p.i2zz + p.i3yy + p.i4zz + p.i5yy + t31 + t34 + t62 + t65 + t77 + t101
-                + p.a2 * (2.0 * t81 + 2.0 * t89 + t90 + 2.0 * t106) + t107
-                + p.m2 * (t23 + t82) + t108,
+            fma(
+                p.m2,
+                t23 + t82,
+                fma(
+                    p.a2,
+                    fma(2.0, t106, fma(2.0, t89, 2.0 * t81) + t90),
+                    p.i2zz + p.i3yy + p.i4zz + p.i5yy + t31 + t34 + t62 + t65 + t77
+                        + t101,
+                ) + t107,
+            ) + t108,
             t109,
             t110,
             t111,
@@ -406,7 +548,7 @@ pub fn coriolis_matrix(
     let t28 = t0 * t19;
     let t29 = t1 * t25;
     let t30 = t0 * t22;
-    let t31 = t1 * t16 + t30;
+    let t31 = fma(t1, t16, t30);
     let t32 = t1 * t19;
     let t33 = t0 * t25;
     let t34 = p.a2 * t3;
@@ -427,15 +569,15 @@ pub fn coriolis_matrix(
     let t49 = p.i6xx * t48;
     let t50 = p.i5xx - p.i5zz - p.i6zz + t46 + t47 + t49;
     let t51 = t7 * t50;
-    let t52 = 2.0 * t44 - 1.0;
+    let t52 = fma(2.0, t44, -1.0);
     let t53 = p.i6xx * t52;
-    let t54 = 1.0 - 2.0 * t44;
+    let t54 = fma(-2.0, t44, 1.0);
     let t55 = p.i6yy * t54;
     let t56 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t53 + t55;
-    let t57 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t7 * t7 * t50 + t53 + t55;
+    let t57 = fma(t7 * t7, t50, p.i4zz - p.i4xx - p.i5xx + p.i5yy) + t53 + t55;
     let t58 = t5 * t57;
     let t59 = p.i6yy - p.i6xx;
-    let t60 = t58 + 2.0 * t4 * t6 * t8 * t9 * t59;
+    let t60 = fma(2.0 * t4 * t6 * t8 * t9, t59, t58);
     let t61 = t5 * t60;
     let t62 = p.i6xx * (t44 - 1.0);
     let t63 = p.i5zz - p.i5xx + p.i6zz - t46 - t47 + t62;
@@ -446,16 +588,20 @@ pub fn coriolis_matrix(
     let t68 = -p.m3 - p.m4 - p.m5 - p.m6;
     let t69 = p.a3 * t68;
     let t70 = p.m3 * p.r3x;
-    let t71 = p.a3 * (t69 - 2.0 * t70);
+    let t71 = p.a3 * fma(-2.0, t70, t69);
     let t72 = p.d4 * (p.m4 + p.m5 + p.m6);
     let t73 = p.m4 * p.r4y;
     let t74 = p.m6 * p.r6z * t6;
-    let t75 = p.d4 * (t72 + 2.0 * t73 + 2.0 * t74);
+    let t75 = p.d4 * fma(2.0, t74, fma(2.0, t73, t72));
     let t76 = p.r3x * p.r3x;
     let t77 = p.m3 * (t36 - t76);
     let t78 = p.m4 * p.r4y * p.r4y;
-    let t79 = p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t46 + t47
-        + t49 + t61 + 2.0 * t67 + t71 + t75 + t77 + t78;
+    let t79 = fma(
+        2.0,
+        t67,
+        p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t46 + t47 + t49
+            + t61,
+    ) + t71 + t75 + t77 + t78;
     let t80 = t2 * t79;
     let t81 = t6 * t63;
     let t82 = p.d4 * p.m6 * p.r6z;
@@ -467,31 +613,63 @@ pub fn coriolis_matrix(
     let t88 = p.m3 * p.r3z;
     let t89 = t72 + t73 + t74 + t88;
     let t90 = p.m3 * p.r3x * p.r3z;
-    let t91 = t7 * t87 + p.a3 * t89 + t90;
+    let t91 = fma(p.a3, t89, t7 * t87) + t90;
     let t92 = t3 * t91;
     let t93 = p.m6 * p.r6z * t4 * t7;
     let t94 = t69 - t70 + t93;
-    let t95 = t80 + 2.0 * t92 + p.a2 * t94;
-    let t96 = p.i4xx - p.i4zz + p.i5xx - p.i5yy + t7 * t7 * t63 + p.i6xx * t54
-        + p.i6yy * t52;
+    let t95 = fma(p.a2, t94, fma(2.0, t92, t80));
+    let t96 = fma(
+        p.i6yy,
+        t52,
+        fma(p.i6xx, t54, fma(t7 * t7, t63, p.i4xx - p.i4zz + p.i5xx - p.i5yy)),
+    );
     let t97 = t4 * t6 * t8 * t9 * t85;
-    let t98 = t5 * t96 + 2.0 * t97;
+    let t98 = fma(2.0, t97, t5 * t96);
     let t99 = t51 - t65;
     let t100 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
     let t101 = p.d4 * (-p.m4 - p.m5 - p.m6);
-    let t102 = p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t46 - t47
-        + t62 - t78 + t5 * t98 + 2.0 * t7 * t99 + p.a3 * (2.0 * t70 + t100)
-        + p.d4 * (t101 - 2.0 * t73 - 2.0 * t74) + p.m3 * (t76 - t36);
+    let t0_f = fma(
+        p.a3,
+        fma(2.0, t70, t100),
+        fma(
+            2.0 * t7,
+            t99,
+            fma(
+                t5,
+                t98,
+                p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t46 - t47
+                    + t62 - t78,
+            ),
+        ),
+    );
+    let t102 = fma(
+        p.m3,
+        t76 - t36,
+        fma(p.d4, fma(-2.0, t74, fma(-2.0, t73, t101)), t0_f),
+    );
     let t103 = t2 * t91;
-    let t104 = t3 * t102 + 2.0 * t103 + p.a2 * t89;
-    let t105 = t0 * t95 + t1 * t104;
+    let t104 = fma(p.a2, t89, fma(2.0, t103, t3 * t102));
+    let t105 = fma(t1, t104, t0 * t95);
     let t106 = t2 * t94;
-    let t107 = p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
-        - p.i6zz + t46 + t47 + t49 + t61 + 2.0 * t67 + t71 + t75 + t77 + t78
-        + p.a2
-            * (2.0 * t106 + p.a2 * (-p.m2 - p.m3 - p.m4 - p.m5 - p.m6)
-                - 2.0 * p.m2 * p.r2x) + p.m2 * (p.r2y * p.r2y - p.r2x * p.r2x);
-    let t108 = t82 + t6 * t50;
+    let t107 = fma(
+        p.m2,
+        fma(-p.r2x, p.r2x, p.r2y * p.r2y),
+        fma(
+            p.a2,
+            fma(
+                -2.0 * p.m2,
+                p.r2x,
+                fma(p.a2, -p.m2 - p.m3 - p.m4 - p.m5 - p.m6, 2.0 * t106),
+            ),
+            fma(
+                2.0,
+                t67,
+                p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
+                    - p.i6zz + t46 + t47 + t49 + t61,
+            ) + t71 + t75 + t77 + t78,
+        ),
+    );
+    let t108 = fma(t6, t50, t82);
     let t109 = t4 * t108;
     let t110 = t5 * t8 * t9 * t59;
     let t111 = t109 + t110;
@@ -499,238 +677,361 @@ pub fn coriolis_matrix(
     let t113 = t101 - t73 - t74 - t88;
     let t114 = t2 * t113;
     let t115 = p.a3 * t113;
-    let t116 = t112 - t90 + p.a2 * (t114 - p.m2 * p.r2y) + t115 - p.m2 * p.r2x * p.r2y;
+    let t116 = fma(
+        -p.m2 * p.r2x,
+        p.r2y,
+        fma(p.a2, fma(-p.m2, p.r2y, t114), t112 - t90) + t115,
+    );
     let t117 = t3 * t79;
     let t118 = t112 - t90 + t115;
     let t119 = t70 - t93 + t100;
     let t120 = p.m6 * p.r6z * (t37 - t38);
     let t121 = t4 * t57;
     let t122 = t5 * t6 * t8 * t9 * t85;
-    let t123 = t121 - t45 + 2.0 * t122;
-    let t124 = t6 * t8 * t9 * t59 + t5 * t123 + p.d3 * t94 + p.m3 * p.r3y * t35;
+    let t123 = fma(2.0, t122, t121 - t45);
+    let t124 = fma(p.m3 * p.r3y, t35, fma(p.d3, t94, fma(t5, t123, t6 * t8 * t9 * t59)));
     let t125 = t2 * t124;
     let t126 = t5 * t108;
     let t127 = t4 * t8 * t9 * t85;
     let t128 = t126 + t127;
     let t129 = p.m3 * p.r3y * p.r3z;
-    let t130 = t7 * t128 + p.d3 * t89 - t129;
+    let t130 = fma(p.d3, t89, t7 * t128) - t129;
     let t131 = t3 * t124;
     let t132 = t5 * t83;
     let t133 = t4 * t8 * t9 * t59;
     let t134 = t132 + t133;
-    let t135 = t129 + t7 * t134 + p.d3 * t113;
-    let t136 = t4 * t7 * t50 - p.a3 * p.m6 * p.r6z;
+    let t135 = fma(p.d3, t113, fma(t7, t134, t129));
+    let t136 = fma(-p.a3 * p.m6, p.r6z, t4 * t7 * t50);
     let t137 = t3 * t136;
-    let t138 = t2 * t83 + t137;
+    let t138 = fma(t2, t83, t137);
     let t139 = t2 * t136;
-    let t140 = t139 + t3 * t108;
-    let t141 = t0 * t138 + t1 * t140;
-    let t142 = t0 * t3 * t56 + t1 * t2 * t56;
-    let t143 = p.i6xx * (t12 + t13) + p.i6yy * (-t12 - t13);
+    let t140 = fma(t3, t108, t139);
+    let t141 = fma(t1, t140, t0 * t138);
+    let t142 = fma(t1 * t2, t56, t0 * t3 * t56);
+    let t143 = fma(p.i6yy, -t12 - t13, p.i6xx * (t12 + t13));
     let t144 = t3 * t94;
     let t145 = t23 - t24;
-    let t146 = t28 + t1 * t145;
+    let t146 = fma(t1, t145, t28);
     let t147 = t17 + t18;
-    let t148 = t29 + t0 * t147;
-    let t149 = p.i6xx * t146 + p.i6yy * t148;
+    let t148 = fma(t0, t147, t29);
+    let t149 = fma(p.i6yy, t148, p.i6xx * t146);
     let t150 = t3 * t35;
     let t151 = p.r3z * t2;
     let t152 = t3 * t111;
     let t153 = t51 + t120;
-    let t154 = t152 + t2 * t153 - p.a2 * p.m6 * p.r6z * t4;
+    let t154 = fma(-p.a2 * p.m6 * p.r6z, t4, fma(t2, t153, t152));
     let t155 = t2 * t111;
-    let t156 = t64 + p.m6 * p.r6z * (t38 - t37);
-    let t157 = t155 + t3 * t156;
+    let t156 = fma(p.m6 * p.r6z, t38 - t37, t64);
+    let t157 = fma(t3, t156, t155);
     let t158 = p.i4yy + p.i5zz + p.i6zz;
     let t159 = -p.i4yy - p.i5zz - p.i6zz;
     let t160 = p.i6yy * t48;
-    let t161 = p.i5yy + t43 + p.m6 * p.r6z * (p.r6z + p.d4 * t6) + t160;
+    let t161 = fma(p.m6 * p.r6z, fma(p.d4, t6, p.r6z), p.i5yy + t43) + t160;
     let t162 = t3 * t161;
-    let t163 = -p.a2 - p.a3 * t2;
-    let t164 = t162 + p.m6 * p.r6z * t6 * t163;
-    let t165 = t2 * t161 + p.a3 * p.m6 * p.r6z * t3 * t6;
+    let t163 = fma(-p.a3, t2, -p.a2);
+    let t164 = fma(p.m6 * p.r6z * t6, t163, t162);
+    let t165 = fma(p.a3 * p.m6 * p.r6z * t3, t6, t2 * t161);
     let t166 = -t20 - t21;
     let t167 = t15 - t14;
     let t168 = t1 * t167;
-    let t169 = t0 * t166 + t168;
-    let t170 = p.i6xx * t169 + p.i6yy * t31;
+    let t169 = fma(t0, t166, t168);
+    let t170 = fma(p.i6yy, t31, p.i6xx * t169);
     let t171 = t0 * t167;
-    let t172 = t81 + p.m6 * p.r6z * (t34 - p.d4);
-    let t173 = t0 * (2.0 * t3 * t105 + t1 * t107 + 2.0 * t0 * t116);
-    let t174 = t1 * (2.0 * t3 * (t0 * t104 - t1 * t95) + t0 * t107 - 2.0 * t1 * t116);
+    let t172 = fma(p.m6 * p.r6z, t34 - p.d4, t81);
+    let t173 = t0 * fma(2.0 * t0, t116, fma(t1, t107, 2.0 * t3 * t105));
+    let t174 = t1
+        * fma(-2.0 * t1, t116, fma(t0, t107, 2.0 * t3 * fma(-t1, t95, t0 * t104)));
     let t175 = t1
-        * (2.0 * t2 * t105
-            + 2.0 * t3 * (t0 * (2.0 * t103 - t117) + t1 * (t2 * t102 - 2.0 * t92))
-            - 2.0 * p.a2 * t1 * t3 * t94 - 2.0 * p.a2 * t0 * t3 * t113);
-    let t176 = t2 * (t117 + 2.0 * t2 * t118 + 2.0 * p.a2 * t113);
-    let t177 = t3 * (t80 - 2.0 * t3 * t118);
+        * fma(
+            -2.0 * p.a2 * t0 * t3,
+            t113,
+            fma(
+                -2.0 * p.a2 * t1 * t3,
+                t94,
+                fma(
+                    2.0 * t3,
+                    fma(t1, fma(-2.0, t92, t2 * t102), t0 * fma(2.0, t103, -t117)),
+                    2.0 * t2 * t105,
+                ),
+            ),
+        );
+    let t176 = t2 * fma(2.0 * p.a2, t113, fma(2.0 * t2, t118, t117));
+    let t177 = t3 * fma(-2.0 * t3, t118, t80);
     let t178 = t3 * t119;
     let t179 = p.a2 * t3 * t119;
     let t180 = t4 * t60;
-    let t181 = t5 * (t121 - 2.0 * t5 * t6 * t8 * t9 * t59);
+    let t181 = t5 * fma(-2.0 * t5 * t6 * t8 * t9, t59, t121);
     let t182 = p.a3 * p.m6 * p.r6z * t5 * t7;
-    let t183 = t180 + t181 - 2.0 * t182;
+    let t183 = fma(-2.0, t182, t180 + t181);
     let t184 = t127 - t132;
     let t185 = t4 * t98;
-    let t186 = t5 * (t4 * t96 - 2.0 * t122);
+    let t186 = t5 * fma(-2.0, t122, t4 * t96);
     let t187 = p.a2 * p.m6 * p.r6z * t2 * t5 * t7;
     let t188 = t133 - t126;
     let t189 = t1
-        * (2.0 * t3
-            * (t0 * (t2 * t183 + 2.0 * t3 * t7 * t184 - p.a2 * p.m6 * p.r6z * t5 * t7)
-                + t1 * (t3 * (2.0 * t182 + t185 + t186) + 2.0 * t2 * t7 * t184))
-            + t1 * (t180 + t181 - 2.0 * t182 - 2.0 * t187) + 2.0 * t0 * t7 * t188);
-    let t190 = t3 * (t3 * t183 + 2.0 * t2 * t7 * t188);
+        * fma(
+            2.0 * t0 * t7,
+            t188,
+            fma(
+                t1,
+                fma(-2.0, t187, fma(-2.0, t182, t180 + t181)),
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(2.0 * t2 * t7, t184, t3 * (fma(2.0, t182, t185) + t186)),
+                        t0
+                            * fma(
+                                -p.a2 * p.m6 * p.r6z * t5,
+                                t7,
+                                fma(2.0 * t3 * t7, t184, t2 * t183),
+                            ),
+                    ),
+            ),
+        );
+    let t190 = t3 * fma(2.0 * t2 * t7, t188, t3 * t183);
     let t191 = p.m6 * p.r6z * t7 * t42;
     let t192 = t6 * t7 * t50;
-    let t193 = t5 * (2.0 * t5 * t6 * t7 * t50 - 2.0 * t4 * t7 * t8 * t9 * t59);
+    let t193 = t5 * fma(-2.0 * t4 * t7 * t8 * t9, t59, 2.0 * t5 * t6 * t7 * t50);
     let t194 = t6 * t66;
     let t195 = t6 * t7 * t63;
     let t196 = p.d4 * p.m6 * p.r6z * t7;
-    let t197 = t193 + 2.0 * t194 + 2.0 * t195 - 2.0 * t196;
-    let t198 = t6 * t87 - t45 - t4 * t7 * t7 * t63;
-    let t199 = t5 * (2.0 * t5 * t6 * t7 * t63 - 2.0 * t4 * t7 * t8 * t9 * t85);
+    let t197 = fma(-2.0, t196, fma(2.0, t195, fma(2.0, t194, t193)));
+    let t198 = fma(-t4 * t7 * t7, t63, fma(t6, t87, -t45));
+    let t199 = t5 * fma(-2.0 * t4 * t7 * t8 * t9, t85, 2.0 * t5 * t6 * t7 * t63);
     let t200 = p.a2 * p.m6 * p.r6z * t7;
     let t201 = p.m6 * p.r6z * t2 * t4 * t6;
     let t202 = p.a2 * p.m6 * p.r6z * t2 * t4 * t6;
     let t203 = t6 * t111;
     let t204 = t4 * t7 * t7 * t50;
+    let t1_f = fma(-2.0, t196, fma(2.0, t195, fma(2.0, t194, t193)));
     let t205 = t1
-        * (2.0 * t3
-            * (t0 * (t2 * t197 + 2.0 * t3 * t198 + p.a2 * p.m6 * p.r6z * t4 * t6)
-                + t1
-                    * (t3 * (2.0 * t192 + 2.0 * t196 + t199 + 2.0 * t6 * t99)
-                        + 2.0 * t2 * t198 - t200))
-            + t1 * (t193 + 2.0 * t194 + 2.0 * t195 - 2.0 * t196 + 2.0 * t202)
-            + 2.0 * t0 * (t45 + t203 - t204 + p.a2 * p.m6 * p.r6z * t2 * t7));
-    let t206 = t3 * (2.0 * t200 + t3 * t197 + 2.0 * t2 * (t45 + t203 - t204));
-    let t207 = t6 * (t51 + 2.0 * t120);
+        * fma(
+            2.0 * t0,
+            fma(p.a2 * p.m6 * p.r6z * t2, t7, t45 + t203 - t204),
+            fma(
+                t1,
+                fma(2.0, t202, t1_f),
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(
+                            2.0 * t2,
+                            t198,
+                            t3 * fma(2.0 * t6, t99, fma(2.0, t196, 2.0 * t192) + t199),
+                        ) - t200,
+                        t0
+                            * fma(
+                                p.a2 * p.m6 * p.r6z * t4,
+                                t6,
+                                fma(2.0 * t3, t198, t2 * t197),
+                            ),
+                    ),
+            ),
+        );
+    let t206 = t3 * fma(2.0 * t2, t45 + t203 - t204, fma(t3, t197, 2.0 * t200));
+    let t207 = t6 * fma(2.0, t120, t51);
     let t208 = p.i6yy * t8 * t9;
     let t209 = p.i6xx * t8 * t9;
-    let t210 = 2.0 * t208 - 2.0 * t209;
+    let t210 = fma(-2.0, t209, 2.0 * t208);
     let t211 = t7 * t7 * t210;
-    let t212 = 4.0 * t209 - 4.0 * t208 + t211;
-    let t213 = 2.0 * t209 - 2.0 * t208;
+    let t212 = fma(-4.0, t208, 4.0 * t209) + t211;
+    let t213 = fma(-2.0, t208, 2.0 * t209);
     let t214 = t7 * t7 * t213;
-    let t215 = 2.0 * t208 - 2.0 * t209
-        + t5
-            * (t5 * t212 - 2.0 * t4 * t6 * t9 * t9 * t59 + 2.0 * t4 * t6 * t8 * t8 * t59)
-        + 2.0 * t214;
-    let t216 = t4 * t6 * t213 - t5 * t9 * t9 * t85 + t5 * t8 * t8 * t85;
+    let t215 = fma(
+        2.0,
+        t214,
+        fma(
+            t5,
+            fma(
+                2.0 * t4 * t6 * t8 * t8,
+                t59,
+                fma(-2.0 * t4 * t6 * t9 * t9, t59, t5 * t212),
+            ),
+            fma(-2.0, t209, 2.0 * t208),
+        ),
+    );
+    let t216 = fma(t5 * t8 * t8, t85, fma(-t5 * t9 * t9, t85, t4 * t6 * t213));
     let t217 = t5
-        * (t5 * (4.0 * t208 - 4.0 * t209 + t214) - 2.0 * t4 * t6 * t9 * t9 * t85
-            + 2.0 * t4 * t6 * t8 * t8 * t85);
-    let t218 = t4 * t6 * t210 - t5 * t9 * t9 * t59 + t5 * t8 * t8 * t59;
+        * fma(
+            2.0 * t4 * t6 * t8 * t8,
+            t85,
+            fma(-2.0 * t4 * t6 * t9 * t9, t85, t5 * (fma(-4.0, t209, 4.0 * t208) + t214)),
+        );
+    let t218 = fma(t5 * t8 * t8, t59, fma(-t5 * t9 * t9, t59, t4 * t6 * t210));
     let t219 = t1
-        * (2.0 * t3
-            * (t0 * (t2 * t215 + 2.0 * t3 * t7 * t216)
-                + t1
-                    * (t3 * (2.0 * t209 - 2.0 * t208 + 2.0 * t211 + t217)
-                        + 2.0 * t2 * t7 * t216)) + t1 * t215 + 2.0 * t0 * t7 * t218);
-    let t220 = t3 * (t3 * t215 + 2.0 * t2 * t7 * t218);
-    let t221 = t1 * (t2 * t130 - t131);
-    let t222 = t0 * (t125 - t3 * t135);
-    let t223 = t4 * t123 + t5 * (2.0 * t97 - t58) - p.d3 * p.m6 * p.r6z * t5 * t7;
-    let t224 = t1 * (t2 * t223 + t3 * t7 * (t109 - t86) - p.a2 * p.m6 * p.r6z * t4 * t7);
+        * fma(
+            2.0 * t0 * t7,
+            t218,
+            fma(
+                t1,
+                t215,
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(
+                            2.0 * t2 * t7,
+                            t216,
+                            t3 * (fma(2.0, t211, fma(-2.0, t208, 2.0 * t209)) + t217),
+                        ),
+                        t0 * fma(2.0 * t3 * t7, t216, t2 * t215),
+                    ),
+            ),
+        );
+    let t220 = t3 * fma(2.0 * t2 * t7, t218, t3 * t215);
+    let t221 = t1 * fma(t2, t130, -t131);
+    let t222 = t0 * fma(-t3, t135, t125);
+    let t223 = fma(
+        -p.d3 * p.m6 * p.r6z * t5,
+        t7,
+        fma(t5, fma(2.0, t97, -t58), t4 * t123),
+    );
+    let t224 = t1
+        * fma(-p.a2 * p.m6 * p.r6z * t4, t7, fma(t3 * t7, t109 - t86, t2 * t223));
     let t225 = t84 - t110;
-    let t226 = t0 * (t3 * t223 + t2 * t7 * t225);
+    let t226 = t0 * fma(t2 * t7, t225, t3 * t223);
     let t227 = p.a3 * p.m6 * p.r6z * t6;
     let t228 = t5 * t7 * t8 * t9 * t85;
-    let t229 = t5 * (2.0 * t4 * t6 * t7 * t50 - t227 - 2.0 * t228) - t7 * t8 * t9 * t59
-        + p.d3 * p.m6 * p.r6z * t4 * t6;
+    let t229 = fma(
+        p.d3 * p.m6 * p.r6z * t4,
+        t6,
+        fma(
+            -t7 * t8 * t9,
+            t59,
+            t5 * fma(-2.0, t228, fma(2.0 * t4 * t6 * t7, t50, -t227)),
+        ),
+    );
     let t230 = p.d3 * p.m6 * p.r6z * t7;
     let t231 = t1
-        * (t2 * t229 + t3 * (t6 * t128 - t5 * t7 * t7 * t50 - t230)
-            - p.a2 * p.m6 * p.r6z * t5 * t6);
+        * fma(
+            -p.a2 * p.m6 * p.r6z * t5,
+            t6,
+            fma(t3, fma(-t5 * t7 * t7, t50, t6 * t128) - t230, t2 * t229),
+        );
     let t232 = t6 * t134;
     let t233 = t5 * t7 * t7 * t63;
-    let t234 = t0 * (t3 * t229 + t2 * (t230 + t232 - t233));
+    let t234 = t0 * fma(t2, t230 + t232 - t233, t3 * t229);
     let t235 = t5 * t6 * t9 * t9 * t85;
     let t236 = t5 * t6 * t8 * t8 * t85;
-    let t237 = t6 * t8 * t8 * t59 - t6 * t9 * t9 * t59
-        + t5 * (t4 * t212 - 2.0 * t235 + 2.0 * t236);
+    let t237 = fma(
+        t5,
+        fma(2.0, t236, fma(-2.0, t235, t4 * t212)),
+        fma(-t6 * t9 * t9, t59, t6 * t8 * t8 * t59),
+    );
     let t238 = t1
-        * (t2 * t237
-            + t3 * t7 * (t5 * t6 * t210 - t4 * t9 * t9 * t85 + t4 * t8 * t8 * t85));
-    let t239 = t5 * t6 * t213 - t4 * t9 * t9 * t59 + t4 * t8 * t8 * t59;
+        * fma(
+            t3 * t7,
+            fma(t4 * t8 * t8, t85, fma(-t4 * t9 * t9, t85, t5 * t6 * t210)),
+            t2 * t237,
+        );
+    let t239 = fma(t4 * t8 * t8, t59, fma(-t4 * t9 * t9, t59, t5 * t6 * t213));
     let t240 = t7 * t239;
-    let t241 = t0 * (t3 * t237 + t2 * t7 * t239);
-    let t242 = t4 * (t0 * t2 * t56 - t1 * t3 * t56);
-    let t243 = t5 * t6 * t8 * t9 * (p.i6xx * (t10 - t11) + p.i6yy * (t11 - t10));
-    let t244 = t5 * (t7 * (t0 * t140 - t1 * t138) + t242 + 2.0 * t243);
-    let t245 = p.d3 * (t0 * (t106 + t3 * t89) - t1 * (t114 + t144));
+    let t241 = t0 * fma(t2 * t7, t239, t3 * t237);
+    let t242 = t4 * fma(-t1 * t3, t56, t0 * t2 * t56);
+    let t243 = t5 * t6 * t8 * t9 * fma(p.i6yy, t11 - t10, p.i6xx * (t10 - t11));
+    let t244 = t5 * fma(2.0, t243, fma(t7, fma(-t1, t138, t0 * t140), t242));
+    let t245 = p.d3 * fma(-t1, t114 + t144, t0 * fma(t3, t89, t106));
     let t246 = t0 * t145;
     let t247 = t1 * t147;
-    let t248 = t8 * t9 * (p.i6xx * (t246 - t32) + p.i6yy * (t33 - t247));
-    let t249 = t0 * (t2 * t35 - p.r3z * t3);
-    let t250 = p.m3 * p.r3y * (t249 - t1 * (t150 + t151));
-    let t251 = t8 * t9 * (p.i6xx * (t246 + t247) + p.i6yy * (t32 + t33));
-    let t252 = t4 * (t7 * t141 + t4 * t142 + 2.0 * t5 * t6 * t8 * t9 * t143);
+    let t248 = t8 * t9 * fma(p.i6yy, t33 - t247, p.i6xx * (t246 - t32));
+    let t249 = t0 * fma(-p.r3z, t3, t2 * t35);
+    let t250 = p.m3 * p.r3y * fma(-t1, t150 + t151, t249);
+    let t251 = t8 * t9 * fma(p.i6yy, t32 + t33, p.i6xx * (t246 + t247));
+    let t252 = t4 * fma(2.0 * t5 * t6 * t8 * t9, t143, fma(t4, t142, t7 * t141));
     let t253 = t5
-        * (t7 * (-t0 * t3 * t5 * t7 * t50 - t1 * t2 * t5 * t7 * t50) - t5 * t142
-            + 2.0 * t4 * t6 * t8 * t9 * t143);
+        * fma(
+            2.0 * t4 * t6 * t8 * t9,
+            t143,
+            fma(-t5, t142, t7 * fma(-t1 * t2 * t5 * t7, t50, -t0 * t3 * t5 * t7 * t50)),
+        );
     let t254 = p.d3
-        * (-p.m6 * p.r6z * t0 * t3 * t5 * t7 - p.m6 * p.r6z * t1 * t2 * t5 * t7);
+        * fma(-p.m6 * p.r6z * t1 * t2 * t5, t7, -p.m6 * p.r6z * t0 * t3 * t5 * t7);
     let t255 = t0 * t2 * t5 * t7;
     let t256 = t1 * t3 * t5 * t7;
-    let t257 = t8 * t9 * (p.i6xx * (t255 - t256) + p.i6yy * (t256 - t255));
+    let t257 = t8 * t9 * fma(p.i6yy, t256 - t255, p.i6xx * (t255 - t256));
     let t258 = t5
-        * (t6 * t141
-            + t7
-                * (t0 * (t3 * t4 * t6 * t50 - t2 * t7 * t63)
-                    + t1 * (t2 * t4 * t6 * t50 - t3 * t7 * t50))
-            - 2.0 * t5 * t7 * t8 * t9 * t143);
+        * fma(
+            -2.0 * t5 * t7 * t8 * t9,
+            t143,
+            fma(
+                t7,
+                fma(
+                    t1,
+                    fma(-t3 * t7, t50, t2 * t4 * t6 * t50),
+                    t0 * fma(-t2 * t7, t63, t3 * t4 * t6 * t50),
+                ),
+                t6 * t141,
+            ),
+        );
     let t259 = p.m6 * p.r6z * t3 * t7;
     let t260 = p.d3
-        * (t0 * (p.m6 * p.r6z * t2 * t7 + p.m6 * p.r6z * t3 * t4 * t6)
-            + t1 * (t201 - t259));
+        * fma(
+            t1,
+            t201 - t259,
+            t0 * fma(p.m6 * p.r6z * t3 * t4, t6, p.m6 * p.r6z * t2 * t7),
+        );
     let t261 = t1 * t166;
-    let t262 = 4.0 * t209 - 4.0 * t208;
+    let t262 = fma(-4.0, t208, 4.0 * t209);
     let t263 = t5
-        * (t7
-            * (t0 * (t2 * t6 * t213 + t3 * t4 * t7 * t210)
-                + t1 * (t2 * t4 * t7 * t210 + t3 * t6 * t210))
-            + t4 * (t0 * t3 * t262 + t1 * t2 * t262) - 2.0 * t5 * t6 * t9 * t9 * t143
-            + 2.0 * t5 * t6 * t8 * t8 * t143);
+        * fma(
+            2.0 * t5 * t6 * t8 * t8,
+            t143,
+            fma(
+                -2.0 * t5 * t6 * t9 * t9,
+                t143,
+                fma(
+                    t4,
+                    fma(t1 * t2, t262, t0 * t3 * t262),
+                    t7
+                        * fma(
+                            t1,
+                            fma(t3 * t6, t210, t2 * t4 * t7 * t210),
+                            t0 * fma(t3 * t4 * t7, t210, t2 * t6 * t213),
+                        ),
+                ),
+            ),
+        );
     let t264 = t9 * t9 * t149;
     let t265 = t8 * t8 * t149;
-    let t266 = t7 * (t0 * t157 - t1 * t154);
+    let t266 = t7 * fma(-t1, t154, t0 * t157);
     let t267 = t1 * t2 * t158;
     let t268 = t0 * t3 * t159;
-    let t269 = t7 * (t0 * (t155 - t3 * t153) + t1 * (t2 * t156 - t152));
+    let t269 = t7 * fma(t1, fma(t2, t156, -t152), t0 * fma(-t3, t153, t155));
     let t270 = t0 * t3 * t158;
     let t271 = t1 * t2 * t159;
-    let t272 = t6 * (t0 * t154 + t1 * t157);
+    let t272 = t6 * fma(t1, t157, t0 * t154);
     let t273 = t7
-        * (t0 * (t2 * t6 * t50 - t3 * t4 * t7 * t50)
-            + t1 * (t3 * t6 * t63 - t2 * t4 * t7 * t50));
+        * fma(
+            t1,
+            fma(-t2 * t4 * t7, t50, t3 * t6 * t63),
+            t0 * fma(-t3 * t4 * t7, t50, t2 * t6 * t50),
+        );
     let t274 = t7
-        * (t0 * (t3 * t218 + t2 * t7 * t210) + t1 * (t2 * t218 + t3 * t7 * t213));
+        * fma(t1, fma(t3 * t7, t213, t2 * t218), t0 * fma(t2 * t7, t210, t3 * t218));
     let t275 = t0 * t165;
-    let t276 = t5 * (t275 - t1 * t164);
-    let t277 = t8 * t9 * (p.i6xx * (t171 - t261) + p.i6yy * (t26 - t27));
+    let t276 = t5 * fma(-t1, t164, t275);
+    let t277 = t8 * t9 * fma(p.i6yy, t26 - t27, p.i6xx * (t171 - t261));
     let t278 = p.d3 * p.m6 * p.r6z * (t30 - t168);
-    let t279 = t5 * (t275 + t1 * (p.a3 * p.m6 * p.r6z * t2 * t6 - t162));
+    let t279 = t5 * fma(t1, fma(p.a3 * p.m6 * p.r6z * t2, t6, -t162), t275);
     let t280 = p.d3 * p.m6 * p.r6z * t31;
-    let t281 = t4 * (t0 * t164 + t1 * t165);
+    let t281 = t4 * fma(t1, t165, t0 * t164);
     let t282 = t0 * t3 * t5 * t6;
     let t283 = t1 * t2 * t5 * t6;
-    let t284 = t8 * t9 * (p.i6xx * (t282 + t283) + p.i6yy * (-t282 - t283));
-    let t285 = p.d3 * p.m6 * p.r6z * (t0 * t2 * t5 * t6 - t1 * t3 * t5 * t6);
-    let t286 = t5 * (t0 * t3 * t213 + t1 * t2 * t213);
+    let t284 = t8 * t9 * fma(p.i6yy, -t282 - t283, p.i6xx * (t282 + t283));
+    let t285 = p.d3 * p.m6 * p.r6z * fma(-t1 * t3 * t5, t6, t0 * t2 * t5 * t6);
+    let t286 = t5 * fma(t1 * t2, t213, t0 * t3 * t213);
     let t287 = t9 * t9 * t170;
     let t288 = t8 * t8 * t170;
     let t289 = p.i6zz * (t28 - t29);
     let t290 = p.i6zz * t146;
-    let t291 = p.i6zz * (t1 * t2 * t5 * t7 + t0 * t3 * t5 * t7);
+    let t291 = p.i6zz * fma(t0 * t3 * t5, t7, t1 * t2 * t5 * t7);
     let t292 = p.i6zz * t169;
-    let t293 = 2.0 * t114 - 2.0 * t178;
-    let t294 = p.a2 * (2.0 * t259 - 2.0 * t201);
+    let t293 = fma(-2.0, t178, 2.0 * t114);
+    let t294 = p.a2 * fma(-2.0, t201, 2.0 * t259);
     let t295 = p.a3 * p.m6 * p.r6z * t4 * t6;
     let t296 = p.a2 * (t259 - t201);
-    let t297 = t6 * (t133 + t5 * t172);
+    let t297 = t6 * fma(t5, t172, t133);
     let t298 = p.a2 * p.m6 * p.r6z * t3 * t7;
-    let t299 = t5 * (p.i5yy + t43 + t160 + p.m6 * p.r6z * (p.r6z + t6 * t39));
+    let t299 = t5 * fma(p.m6 * p.r6z, fma(t6, t39, p.r6z), p.i5yy + t43 + t160);
     let t300 = t4 * t213;
     let t301 = p.i6zz * t4 * t7;
     let t302 = p.i6zz * t5 * t6;
@@ -738,187 +1039,345 @@ pub fn coriolis_matrix(
     let t304 = t7 * t9 * t9 * t59;
     let t305 = t7 * t8 * t8 * t59;
     let t306 = p.i6zz * t7;
-    let t307 = 0.5 * t173 + 0.5 * t174;
-    let t308 = 0.5 * t175 + 0.5 * t176 + 0.5 * t177 - t179;
-    let t309 = t187 + 0.5 * t189 + 0.5 * t190 + t191;
-    let t310 = 0.5 * t192 - t202 + 0.5 * t205 + 0.5 * t206 + 0.5 * t207;
-    let t311 = 0.5 * t211 + 0.5 * t219 + 0.5 * t220;
-    let t312 = 0.5 * t221 + 0.5 * t222 + 0.5 * t244 + 0.5 * t245 + 0.5 * t248
-        + 0.5 * t250;
-    let t313 = 0.5 * t224 + 0.5 * t226 + 0.5 * t266 - 0.5 * t267 + 0.5 * t268;
-    let t314 = 0.5 * t231 + 0.5 * t234 + 0.5 * t276 + 0.5 * t277 + 0.5 * t278;
-    let t315 = 0.5 * t238 + 0.5 * t241 + 0.5 * t289;
-    let t316 = 0.5 * t252 + 0.5 * t253 + 0.5 * t254 + 0.5 * t257 + 0.5 * t269
-        - 0.5 * t270 + 0.5 * t271;
-    let t317 = 0.5 * t258 + 0.5 * t260
-        + t8 * t9 * (p.i6xx * (t27 + t171) + p.i6yy * (t26 + t261)) + 0.5 * t279
-        + 0.5 * t280;
-    let t318 = 0.5 * t263 - 0.5 * t264 + 0.5 * t265 + 0.5 * t290;
-    let t319 = 0.5 * t272 + 0.5 * t273 + 0.5 * t281 + 0.5 * t284 + 0.5 * t285;
-    let t320 = 0.5 * t274 + 0.5 * t291;
-    let t321 = 0.5 * t286 - 0.5 * t287 + 0.5 * t288 + 0.5 * t292;
-    let t322 = 0.5 * t221 + 0.5 * t222 - 0.5 * t244 - 0.5 * t245 - 0.5 * t248
-        - 0.5 * t250;
-    let t323 = 0.5 * t224 + 0.5 * t226 - 0.5 * t266 + 0.5 * t267 - 0.5 * t268;
-    let t324 = 0.5 * t231 + 0.5 * t234 - 0.5 * t276 - 0.5 * t277 - 0.5 * t278;
-    let t325 = 0.5 * t238 + 0.5 * t241 - 0.5 * t289;
-    let t326 = t182 + 0.5 * t185 + 0.5 * t186 + t187;
+    let t307 = fma(0.5, t174, 0.5 * t173);
+    let t308 = fma(0.5, t177, fma(0.5, t176, 0.5 * t175)) - t179;
+    let t309 = fma(0.5, t190, fma(0.5, t189, t187)) + t191;
+    let t2_f = fma(0.5, t206, fma(0.5, t205, fma(0.5, t192, -t202)));
+    let t310 = fma(0.5, t207, t2_f);
+    let t311 = fma(0.5, t220, fma(0.5, t219, 0.5 * t211));
+    let t3_f = fma(0.5, t245, fma(0.5, t244, fma(0.5, t222, 0.5 * t221)));
+    let t312 = fma(0.5, t250, fma(0.5, t248, t3_f));
+    let t4_f = fma(-0.5, t267, fma(0.5, t266, fma(0.5, t226, 0.5 * t224)));
+    let t313 = fma(0.5, t268, t4_f);
+    let t5_f = fma(0.5, t277, fma(0.5, t276, fma(0.5, t234, 0.5 * t231)));
+    let t314 = fma(0.5, t278, t5_f);
+    let t315 = fma(0.5, t289, fma(0.5, t241, 0.5 * t238));
+    let t6_f = fma(0.5, t257, fma(0.5, t254, fma(0.5, t253, 0.5 * t252)));
+    let t316 = fma(0.5, t271, fma(-0.5, t270, fma(0.5, t269, t6_f)));
+    let t7_f = fma(
+        0.5,
+        t279,
+        fma(
+            t8 * t9,
+            fma(p.i6yy, t26 + t261, p.i6xx * (t27 + t171)),
+            fma(0.5, t260, 0.5 * t258),
+        ),
+    );
+    let t317 = fma(0.5, t280, t7_f);
+    let t318 = fma(0.5, t290, fma(0.5, t265, fma(-0.5, t264, 0.5 * t263)));
+    let t8_f = fma(0.5, t284, fma(0.5, t281, fma(0.5, t273, 0.5 * t272)));
+    let t319 = fma(0.5, t285, t8_f);
+    let t320 = fma(0.5, t291, 0.5 * t274);
+    let t321 = fma(0.5, t292, fma(0.5, t288, fma(-0.5, t287, 0.5 * t286)));
+    let t9_f = fma(-0.5, t245, fma(-0.5, t244, fma(0.5, t222, 0.5 * t221)));
+    let t322 = fma(-0.5, t250, fma(-0.5, t248, t9_f));
+    let t10_f = fma(0.5, t267, fma(-0.5, t266, fma(0.5, t226, 0.5 * t224)));
+    let t323 = fma(-0.5, t268, t10_f);
+    let t11_f = fma(-0.5, t277, fma(-0.5, t276, fma(0.5, t234, 0.5 * t231)));
+    let t324 = fma(-0.5, t278, t11_f);
+    let t325 = fma(-0.5, t289, fma(0.5, t241, 0.5 * t238));
+    let t326 = fma(0.5, t186, fma(0.5, t185, t182)) + t187;
     let t327 = dq4 * t326;
-    let t328 = 0.5 * t199 - t196 + 0.5 * t294 - t295;
-    let t329 = t209 - t208 + 0.5 * t217;
+    let t328 = fma(0.5, t294, fma(0.5, t199, -t196)) - t295;
+    let t329 = fma(0.5, t217, t209 - t208);
     let t330 = dq6 * t329;
     let t331 = dq2 * p.a2 * t293;
-    let t332 = 0.5 * t199 - t196 - 0.5 * t202 - t295 + 0.5 * t296 + 0.5 * t298;
-    let t333 = 0.5 * t97 - 0.5 * t233 + 0.5 * t297 - 0.5 * t299;
-    let t334 = 0.5 * t240 + 0.5 * t301;
+    let t12_f = fma(0.5, t296, fma(-0.5, t202, fma(0.5, t199, -t196)) - t295);
+    let t332 = fma(0.5, t298, t12_f);
+    let t333 = fma(-0.5, t299, fma(0.5, t297, fma(-0.5, t233, 0.5 * t97)));
+    let t334 = fma(0.5, t301, 0.5 * t240);
     let t335 = dq6 * t334;
-    let t336 = 0.5 * t236 - 0.5 * t235 + 0.5 * t300 + 0.5 * t302;
+    let t336 = fma(0.5, t302, fma(0.5, t300, fma(-0.5, t235, 0.5 * t236)));
     let t337 = dq6 * t336;
     let t338 = dq2 * t329;
     let t339 = dq3 * t329;
     let t340 = dq4 * t334;
     let t341 = dq5 * t336;
-    let t342 = 0.5 * t244 - 0.5 * t221 - 0.5 * t222 + 0.5 * t245 + 0.5 * t248
-        + 0.5 * t250;
-    let t343 = 0.5 * t252 + 0.5 * t253 + 0.5 * t254 + 0.5 * t257 - 0.5 * t269
-        + 0.5 * t270 - 0.5 * t271;
-    let t344 = 0.5 * t258 + 0.5 * t260 - 0.5 * t279 - 0.5 * t280;
-    let t345 = 0.5 * t263 - 0.5 * t264 + 0.5 * t265 - 0.5 * t290;
-    let t346 = t182 + 0.5 * t185 + 0.5 * t186;
+    let t13_f = fma(0.5, t245, fma(-0.5, t222, fma(-0.5, t221, 0.5 * t244)));
+    let t342 = fma(0.5, t250, fma(0.5, t248, t13_f));
+    let t14_f = fma(0.5, t257, fma(0.5, t254, fma(0.5, t253, 0.5 * t252)));
+    let t343 = fma(-0.5, t271, fma(0.5, t270, fma(-0.5, t269, t14_f)));
+    let t344 = fma(-0.5, t280, fma(-0.5, t279, fma(0.5, t260, 0.5 * t258)));
+    let t345 = fma(-0.5, t290, fma(0.5, t265, fma(-0.5, t264, 0.5 * t263)));
+    let t346 = fma(0.5, t186, fma(0.5, t185, t182));
     let t347 = dq4 * t346;
-    let t348 = 0.5 * t199 - t196 + 0.5 * t202 - t295 + 0.5 * t296 - 0.5 * t298;
-    let t349 = 0.5 * t199 - t196 - t295;
-    let t350 = 0.5 * t97 + 0.5 * t232 - 0.5 * t233 - 0.5 * t303;
-    let t351 = 0.5 * t266 - 0.5 * t224 - 0.5 * t226 - 0.5 * t267 + 0.5 * t268;
-    let t352 = 0.5 * t269 - 0.5 * t252 - 0.5 * t253 - 0.5 * t254 - 0.5 * t257
-        - 0.5 * t270 + 0.5 * t271;
-    let t353 = 0.5 * t272 + 0.5 * t273 - 0.5 * t281 - 0.5 * t284 - 0.5 * t285;
-    let t354 = 0.5 * t274 - 0.5 * t291;
-    let t355 = -t182 - 0.5 * t185 - 0.5 * t186;
+    let t15_f = fma(0.5, t296, fma(0.5, t202, fma(0.5, t199, -t196)) - t295);
+    let t348 = fma(-0.5, t298, t15_f);
+    let t349 = fma(0.5, t199, -t196) - t295;
+    let t350 = fma(-0.5, t303, fma(-0.5, t233, fma(0.5, t232, 0.5 * t97)));
+    let t16_f = fma(-0.5, t267, fma(-0.5, t226, fma(-0.5, t224, 0.5 * t266)));
+    let t351 = fma(0.5, t268, t16_f);
+    let t17_f = fma(-0.5, t254, fma(-0.5, t253, fma(-0.5, t252, 0.5 * t269)));
+    let t352 = fma(0.5, t271, fma(-0.5, t270, fma(-0.5, t257, t17_f)));
+    let t18_f = fma(-0.5, t284, fma(-0.5, t281, fma(0.5, t273, 0.5 * t272)));
+    let t353 = fma(-0.5, t285, t18_f);
+    let t354 = fma(-0.5, t291, 0.5 * t274);
+    let t355 = fma(-0.5, t186, fma(-0.5, t185, -t182));
     let t356 = dq3 * t355;
-    let t357 = 0.5 * t297 - 0.5 * t97 - 0.5 * t233 + 0.5 * t299;
-    let t358 = 0.5 * t240 - 0.5 * t301;
+    let t357 = fma(0.5, t299, fma(-0.5, t233, fma(-0.5, t97, 0.5 * t297)));
+    let t358 = fma(-0.5, t301, 0.5 * t240);
     let t359 = dq6 * t358;
-    let t360 = 0.5 * t232 - 0.5 * t97 - 0.5 * t233 + 0.5 * t303;
+    let t360 = fma(0.5, t303, fma(-0.5, t233, fma(-0.5, t97, 0.5 * t232)));
     let t361 = dq4 * t6 * t7 * t50;
-    let t362 = 0.5 * t305 - 0.5 * t304 - 0.5 * t306;
+    let t362 = fma(-0.5, t306, fma(-0.5, t304, 0.5 * t305));
     let t363 = dq4 * t7 * t7 * t210;
-    let t364 = 0.5 * t276 - 0.5 * t231 - 0.5 * t234 + 0.5 * t277 + 0.5 * t278;
-    let t365 = 0.5 * t279 - 0.5 * t258 - 0.5 * t260 + 0.5 * t280;
-    let t366 = 0.5 * t281 - 0.5 * t272 - 0.5 * t273 + 0.5 * t284 + 0.5 * t285;
-    let t367 = 0.5 * t286 - 0.5 * t287 + 0.5 * t288 - 0.5 * t292;
-    let t368 = t196 - 0.5 * t199 - 0.5 * t202 + t295 - 0.5 * t296 + 0.5 * t298;
-    let t369 = 0.5 * t97 + 0.5 * t233 - 0.5 * t297 - 0.5 * t299;
-    let t370 = 0.5 * t236 - 0.5 * t235 + 0.5 * t300 - 0.5 * t302;
+    let t19_f = fma(0.5, t277, fma(-0.5, t234, fma(-0.5, t231, 0.5 * t276)));
+    let t364 = fma(0.5, t278, t19_f);
+    let t365 = fma(0.5, t280, fma(-0.5, t260, fma(-0.5, t258, 0.5 * t279)));
+    let t20_f = fma(0.5, t284, fma(-0.5, t273, fma(-0.5, t272, 0.5 * t281)));
+    let t366 = fma(0.5, t285, t20_f);
+    let t367 = fma(-0.5, t292, fma(0.5, t288, fma(-0.5, t287, 0.5 * t286)));
+    let t21_f = fma(-0.5, t296, fma(-0.5, t202, fma(-0.5, t199, t196)) + t295);
+    let t368 = fma(0.5, t298, t21_f);
+    let t369 = fma(-0.5, t299, fma(-0.5, t297, fma(0.5, t233, 0.5 * t97)));
+    let t370 = fma(-0.5, t302, fma(0.5, t300, fma(-0.5, t235, 0.5 * t236)));
     let t371 = dq6 * t370;
-    let t372 = 0.5 * t97 - 0.5 * t232 + 0.5 * t233 - 0.5 * t303;
-    let t373 = 0.5 * t305 - 0.5 * t304 + 0.5 * t306;
+    let t372 = fma(-0.5, t303, fma(0.5, t233, fma(-0.5, t232, 0.5 * t97)));
+    let t373 = fma(0.5, t306, fma(-0.5, t304, 0.5 * t305));
     let t374 = t209 - t208;
-    let t375 = 0.5 * t289 - 0.5 * t238 - 0.5 * t241;
-    let t376 = 0.5 * t264 - 0.5 * t263 - 0.5 * t265 + 0.5 * t290;
-    let t377 = 0.5 * t291 - 0.5 * t274;
-    let t378 = 0.5 * t287 - 0.5 * t286 - 0.5 * t288 + 0.5 * t292;
-    let t379 = t208 - t209 - 0.5 * t217;
+    let t375 = fma(-0.5, t241, fma(-0.5, t238, 0.5 * t289));
+    let t376 = fma(0.5, t290, fma(-0.5, t265, fma(-0.5, t263, 0.5 * t264)));
+    let t377 = fma(-0.5, t274, 0.5 * t291);
+    let t378 = fma(0.5, t292, fma(-0.5, t288, fma(-0.5, t286, 0.5 * t287)));
+    let t379 = fma(-0.5, t217, t208 - t209);
     let t380 = dq2 * t379;
     let t381 = dq3 * t379;
-    let t382 = 0.5 * t301 - 0.5 * t240;
+    let t382 = fma(-0.5, t240, 0.5 * t301);
     let t383 = dq4 * t382;
-    let t384 = 0.5 * t235 - 0.5 * t236 - 0.5 * t300 + 0.5 * t302;
+    let t384 = fma(0.5, t302, fma(-0.5, t300, fma(-0.5, t236, 0.5 * t235)));
     let t385 = dq5 * t384;
-    let t386 = 0.5 * t304 - 0.5 * t305 - 0.5 * t306;
+    let t386 = fma(-0.5, t306, fma(-0.5, t305, 0.5 * t304));
+    let t22_f = fma(dq5, t310, fma(dq4, t309, fma(dq3, t308, dq2 * t307)));
+    let t23_f = fma(
+        dq4,
+        t313,
+        fma(
+            dq3,
+            t312,
+            fma(
+                dq2,
+                fma(
+                    -t1,
+                    fma(-p.m2 * p.r2y, p.r2z, fma(t2, t135, t131)),
+                    t0
+                        * fma(
+                            -p.m2 * p.r2x,
+                            p.r2z,
+                            fma(
+                                p.a2,
+                                fma(
+                                    -p.m6 * p.r6z * t5,
+                                    t7,
+                                    fma(p.m3, p.r3y, fma(-p.m2, p.r2z, p.d3 * t68)),
+                                ),
+                                fma(t3, t130, t125),
+                            ),
+                        ),
+                ),
+                dq1 * t307,
+            ),
+        ),
+    );
+    let t24_f = fma(
+        dq4,
+        t316,
+        fma(
+            dq3,
+            fma(
+                p.m3 * p.r3y,
+                fma(t1, -t150 - t151, t249),
+                fma(
+                    p.d3,
+                    fma(t1, fma(t2, t89, -t144), t0 * fma(-t3, t113, t106)),
+                    t5
+                        * fma(
+                            t7,
+                            fma(t1, fma(t2, t108, -t137), t0 * fma(-t3, t83, t139)),
+                            fma(2.0, t243, t242),
+                        ),
+                ) + t251,
+            ),
+            fma(dq2, t312, dq1 * t308),
+        ),
+    );
+    let t25_f = fma(
+        dq4 * t7,
+        fma(
+            t1,
+            fma(p.m6 * p.r6z * t3, -t40 - t41, t2 * t188),
+            t0 * fma(p.a2 * p.m6 * p.r6z, t5, fma(p.m6 * p.r6z * t2, t42, t3 * t188)),
+        ),
+        fma(dq3, t316, fma(dq2, t313, dq1 * t309)),
+    );
+    let t26_f = fma(dq4, t319, fma(dq3, t317, fma(dq2, t314, dq1 * t310)));
+    let t27_f = fma(dq4, t320, fma(dq3, t318, fma(dq2, t315, dq1 * t311)));
+    let t28_f = fma(
+        dq5,
+        t324,
+        fma(dq4, t323, fma(dq3, t322, dq1 * fma(-0.5, t174, -0.5 * t173))),
+    );
+    let t29_f = fma(
+        dq3 * p.a2,
+        t114 - t178,
+        fma(0.5, t331, fma(dq1, t322, t327 + t330)),
+    );
+    let t30_f = fma(
+        dq4 * t7,
+        fma(t4, t172, -t110),
+        fma(dq3, t326, fma(dq2, t326, dq1 * t323)),
+    );
+    let t31_f = fma(dq4, t333, fma(dq3, t332, fma(dq2, t328, dq1 * t324)));
+    let t32_f = fma(
+        dq5,
+        t344,
+        fma(
+            dq4,
+            t343,
+            fma(dq2, t342, dq1 * fma(-0.5, t177, fma(-0.5, t176, fma(-0.5, t175, t179)))),
+        ),
+    );
+    let t33_f = fma(dq3, t346, fma(dq2, t346, fma(dq1, t343, t335)));
+    let t34_f = fma(dq3, t349, fma(dq2, t348, fma(dq1, t344, t337)));
+    let t35_f = fma(
+        dq5,
+        t353,
+        fma(
+            dq3,
+            t352,
+            fma(dq2, t351, dq1 * (fma(-0.5, t190, fma(-0.5, t189, -t187)) - t191)),
+        ),
+    );
+    let t36_f = fma(
+        dq5 * t6 * t8 * t9,
+        t59,
+        fma(dq3, t360, fma(dq2, t357, dq1 * t353)) + t361,
+    );
+    let t37_f = fma(0.5, t363, fma(dq3, t358, fma(dq2, t358, dq1 * t354)));
+    let t38_f = fma(-0.5, t206, fma(-0.5, t205, fma(-0.5, t192, t202)));
+    let t39_f = fma(
+        dq4,
+        t366,
+        fma(dq3, t365, fma(dq2, t364, dq1 * fma(-0.5, t207, t38_f))),
+    );
+    let t40_f = fma(
+        dq3,
+        fma(-0.5, t199, t196) + t295,
+        fma(dq2, t368, fma(dq1, t365, t371)),
+    );
+    let t41_f = fma(dq3, t372, fma(dq2, t369, fma(dq1, t366, -t361)));
+    let t42_f = fma(dq4, t373, fma(dq3, t370, fma(dq2, t370, dq1 * t367)));
+    let t43_f = fma(
+        dq4,
+        t377,
+        fma(
+            dq3,
+            t376,
+            fma(dq2, t375, dq1 * fma(-0.5, t220, fma(-0.5, t219, -0.5 * t211))),
+        ),
+    );
+    let t44_f = fma(dq3, t382, fma(dq2, t382, fma(-0.5, t363, dq1 * t377)));
+    let t45_f = fma(dq4, t386, fma(dq3, t384, fma(dq2, t384, dq1 * t378)));
     [
         [
-            dq2 * t307 + dq3 * t308 + dq4 * t309 + dq5 * t310 + dq6 * t311,
-            dq1 * t307
-                + dq2
-                    * (t0
-                        * (t125 + t3 * t130
-                            + p.a2
-                                * (p.d3 * t68 - p.m2 * p.r2z + p.m3 * p.r3y
-                                    - p.m6 * p.r6z * t5 * t7) - p.m2 * p.r2x * p.r2z)
-                        - t1 * (t131 + t2 * t135 - p.m2 * p.r2y * p.r2z)) + dq3 * t312
-                + dq4 * t313 + dq5 * t314 + dq6 * t315,
-            dq1 * t308 + dq2 * t312
-                + dq3
-                    * (t5
-                        * (t242 + 2.0 * t243
-                            + t7 * (t0 * (t139 - t3 * t83) + t1 * (t2 * t108 - t137)))
-                        + p.d3 * (t0 * (t106 - t3 * t113) + t1 * (t2 * t89 - t144))
-                        + t251 + p.m3 * p.r3y * (t249 + t1 * (-t150 - t151)))
-                + dq4 * t316 + dq5 * t317 + dq6 * t318,
-            dq1 * t309 + dq2 * t313 + dq3 * t316
-                + dq4 * t7
-                    * (t0
-                        * (t3 * t188 + p.m6 * p.r6z * t2 * t42
-                            + p.a2 * p.m6 * p.r6z * t5)
-                        + t1 * (t2 * t188 + p.m6 * p.r6z * t3 * (-t40 - t41)))
-                + dq5 * t319 + dq6 * t320,
-            dq1 * t310 + dq2 * t314 + dq3 * t317 + dq4 * t319
-                + dq5
-                    * (t251
-                        + t5
-                            * (t0
-                                * (-p.d4 * p.m6 * p.r6z * t3 * t7
-                                    - p.m6 * p.r6z * t7 * t163)
-                                + t1
-                                    * (-p.d4 * p.m6 * p.r6z * t2 * t7
-                                        - p.a3 * p.m6 * p.r6z * t3 * t7))
-                        + p.d3 * p.m6 * p.r6z * t148) + dq6 * t321,
-            dq1 * t311 + dq2 * t315 + dq3 * t318 + dq4 * t320 + dq5 * t321,
+            fma(dq6, t311, t22_f),
+            fma(dq6, t315, fma(dq5, t314, t23_f)),
+            fma(dq6, t318, fma(dq5, t317, t24_f)),
+            fma(dq6, t320, fma(dq5, t319, t25_f)),
+            fma(
+                dq6,
+                t321,
+                fma(
+                    dq5,
+                    fma(
+                        p.d3 * p.m6 * p.r6z,
+                        t148,
+                        fma(
+                            t5,
+                            fma(
+                                t1,
+                                fma(
+                                    -p.a3 * p.m6 * p.r6z * t3,
+                                    t7,
+                                    -p.d4 * p.m6 * p.r6z * t2 * t7,
+                                ),
+                                t0
+                                    * fma(
+                                        -p.m6 * p.r6z * t7,
+                                        t163,
+                                        -p.d4 * p.m6 * p.r6z * t3 * t7,
+                                    ),
+                            ),
+                            t251,
+                        ),
+                    ),
+                    t26_f,
+                ),
+            ),
+            fma(dq5, t321, t27_f),
         ],
         [
-            dq1 * (-0.5 * t173 - 0.5 * t174) + dq3 * t322 + dq4 * t323 + dq5 * t324
-                + dq6 * t325,
-            0.5 * dq3 * p.a2 * t293 + t327 + dq5 * t328 + t330,
-            t327 + t330 + dq1 * t322 + 0.5 * t331 + dq3 * p.a2 * (t114 - t178)
-                + dq5 * t332,
-            dq1 * t323 + dq2 * t326 + dq3 * t326 + dq4 * t7 * (t4 * t172 - t110)
-                + dq5 * t333 + t335,
-            dq1 * t324 + dq2 * t328 + dq3 * t332 + dq4 * t333
-                + dq5
-                    * (p.m6 * p.r6z * t6 * (-p.a3 - p.a2 * t2) - t228
-                        - p.m6 * p.r6z * t4 * t7 * t39) + t337,
-            dq1 * t325 + t338 + t339 + t340 + t341,
+            fma(dq6, t325, t28_f),
+            fma(dq5, t328, fma(0.5 * dq3 * p.a2, t293, t327)) + t330,
+            fma(dq5, t332, t29_f),
+            fma(dq5, t333, t30_f) + t335,
+            fma(
+                dq5,
+                fma(
+                    -p.m6 * p.r6z * t4 * t7,
+                    t39,
+                    fma(p.m6 * p.r6z * t6, fma(-p.a2, t2, -p.a3), -t228),
+                ),
+                t31_f,
+            ) + t337,
+            fma(dq1, t325, t338) + t339 + t340 + t341,
         ],
         [
-            dq1 * (t179 - 0.5 * t175 - 0.5 * t176 - 0.5 * t177) + dq2 * t342 + dq4 * t343
-                + dq5 * t344 + dq6 * t345,
-            t330 - 0.5 * t331 + dq1 * t342 + t347 + dq5 * t348,
-            t330 + t347 + dq5 * t349,
-            t335 + dq1 * t343 + dq2 * t346 + dq3 * t346 + dq4 * t7 * t225 + dq5 * t350,
-            t337 + dq1 * t344 + dq2 * t348 + dq3 * t349 + dq4 * t350
-                + dq5 * (-t227 - t228 - p.d4 * p.m6 * p.r6z * t4 * t7),
-            t338 + t339 + t340 + t341 + dq1 * t345,
+            fma(dq6, t345, t32_f),
+            fma(dq5, t348, fma(dq1, t342, fma(-0.5, t331, t330)) + t347),
+            fma(dq5, t349, t330 + t347),
+            fma(dq5, t350, fma(dq4 * t7, t225, t33_f)),
+            fma(
+                dq5,
+                fma(-p.d4 * p.m6 * p.r6z * t4, t7, -t227 - t228),
+                fma(dq4, t350, t34_f),
+            ),
+            fma(dq1, t345, t338 + t339 + t340 + t341),
         ],
         [
-            dq1 * (-t187 - 0.5 * t189 - 0.5 * t190 - t191) + dq2 * t351 + dq3 * t352
-                + dq5 * t353 + dq6 * t354,
-            dq1 * t351 + dq2 * (-t182 - 0.5 * t185 - 0.5 * t186 - t187) + t356
-                + dq5 * t357 + t359,
-            t356 + t359 + dq1 * t352 + dq2 * t355 + dq5 * t360,
-            dq5 * t6 * t7 * t50 + 0.5 * dq6 * t7 * t7 * t210,
-            dq1 * t353 + dq2 * t357 + dq3 * t360 + t361 + dq5 * t6 * t8 * t9 * t59
-                + dq6 * t362,
-            dq1 * t354 + dq2 * t358 + dq3 * t358 + 0.5 * t363 + dq5 * t362,
+            fma(dq6, t354, t35_f),
+            fma(
+                dq5,
+                t357,
+                fma(dq2, fma(-0.5, t186, fma(-0.5, t185, -t182)) - t187, dq1 * t351)
+                    + t356,
+            ) + t359,
+            fma(dq5, t360, fma(dq2, t355, fma(dq1, t352, t356 + t359))),
+            fma(0.5 * dq6 * t7 * t7, t210, dq5 * t6 * t7 * t50),
+            fma(dq6, t362, t36_f),
+            fma(dq5, t362, t37_f),
         ],
         [
-            dq1 * (t202 - 0.5 * t192 - 0.5 * t205 - 0.5 * t206 - 0.5 * t207) + dq2 * t364
-                + dq3 * t365 + dq4 * t366 + dq6 * t367,
-            dq1 * t364 + dq2 * (t196 - 0.5 * t199 - 0.5 * t294 + t295) + dq3 * t368
-                + dq4 * t369 + t371,
-            t371 + dq1 * t365 + dq2 * t368 + dq3 * (t196 - 0.5 * t199 + t295)
-                + dq4 * t372,
-            dq1 * t366 - t361 + dq2 * t369 + dq3 * t372 + dq6 * t373,
+            fma(dq6, t367, t39_f),
+            fma(
+                dq4,
+                t369,
+                fma(
+                    dq3,
+                    t368,
+                    fma(dq2, fma(-0.5, t294, fma(-0.5, t199, t196)) + t295, dq1 * t364),
+                ),
+            ) + t371,
+            fma(dq4, t372, t40_f),
+            fma(dq6, t373, t41_f),
             dq6 * t374,
-            dq1 * t367 + dq2 * t370 + dq3 * t370 + dq4 * t373 + dq5 * t374,
+            fma(dq5, t374, t42_f),
         ],
         [
-            dq1 * (-0.5 * t211 - 0.5 * t219 - 0.5 * t220) + dq2 * t375 + dq3 * t376
-                + dq4 * t377 + dq5 * t378,
-            dq1 * t375 + t380 + t381 + t383 + t385,
-            t380 + t381 + t383 + t385 + dq1 * t376,
-            dq1 * t377 - 0.5 * t363 + dq2 * t382 + dq3 * t382 + dq5 * t386,
-            dq1 * t378 + dq2 * t384 + dq3 * t384 + dq4 * t386 + dq5 * (t208 - t209),
+            fma(dq5, t378, t43_f),
+            fma(dq1, t375, t380) + t381 + t383 + t385,
+            fma(dq1, t376, t380 + t381 + t383 + t385),
+            fma(dq5, t386, t44_f),
+            fma(dq5, t208 - t209, t45_f),
             0.0,
         ],
     ]
@@ -938,22 +1397,29 @@ pub fn gravity(p: &Params, q: &[f64; DOF]) -> [f64; DOF] {
     let t6 = q5.sin();
     let t7 = p.m3 * p.r3x;
     let t8 = p.m6 * p.r6z * t4 * t6;
-    let t9 = p.d4 * (-p.m4 - p.m5 - p.m6) - p.m4 * p.r4y - p.m6 * p.r6z * t5
-        - p.m3 * p.r3z;
+    let t9 = fma(
+        -p.m3,
+        p.r3z,
+        fma(-p.m6 * p.r6z, t5, fma(-p.m4, p.r4y, p.d4 * (-p.m4 - p.m5 - p.m6))),
+    );
     let t10 = t2 * t9;
-    let t11 = t2 * (t7 - t8 + p.a3 * (p.m3 + p.m4 + p.m5 + p.m6));
-    let t12 = t3 * (p.a3 * (-p.m3 - p.m4 - p.m5 - p.m6) - t7 + t8);
+    let t11 = t2 * fma(p.a3, p.m3 + p.m4 + p.m5 + p.m6, t7 - t8);
+    let t12 = t3 * (fma(p.a3, -p.m3 - p.m4 - p.m5 - p.m6, -t7) + t8);
     let t13 = t3 * t9;
     [
         0.0,
         p.g
-            * (t0
-                * (p.m2 * p.r2x + t11 + p.a2 * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6) + t13)
-                + t1 * (t10 - p.m2 * p.r2y + t12)),
-        p.g * (t1 * (t10 + t12) + t0 * (t11 + t13)),
-        p.g * p.m6 * p.r6z * q4.sin() * t6 * (t0 * t3 + t1 * t2),
+            * fma(
+                t1,
+                fma(-p.m2, p.r2y, t10) + t12,
+                t0
+                    * (fma(p.a2, p.m2 + p.m3 + p.m4 + p.m5 + p.m6, fma(p.m2, p.r2x, t11))
+                        + t13),
+            ),
+        p.g * fma(t0, t11 + t13, t1 * (t10 + t12)),
+        p.g * p.m6 * p.r6z * q4.sin() * t6 * fma(t1, t2, t0 * t3),
         p.g * p.m6 * p.r6z
-            * (t0 * (-t3 * t4 * t5 - t2 * t6) + t1 * (t3 * t6 - t2 * t4 * t5)),
+            * fma(t1, fma(-t2 * t4, t5, t3 * t6), t0 * fma(-t2, t6, -t3 * t4 * t5)),
         0.0,
     ]
 }
@@ -1006,7 +1472,7 @@ pub fn coriolis_times(
     let t28 = t0 * t19;
     let t29 = t1 * t25;
     let t30 = t0 * t22;
-    let t31 = t1 * t16 + t30;
+    let t31 = fma(t1, t16, t30);
     let t32 = t1 * t19;
     let t33 = t0 * t25;
     let t34 = p.a2 * t3;
@@ -1027,15 +1493,15 @@ pub fn coriolis_times(
     let t49 = p.i6xx * t48;
     let t50 = p.i5xx - p.i5zz - p.i6zz + t46 + t47 + t49;
     let t51 = t7 * t50;
-    let t52 = 2.0 * t44 - 1.0;
+    let t52 = fma(2.0, t44, -1.0);
     let t53 = p.i6xx * t52;
-    let t54 = 1.0 - 2.0 * t44;
+    let t54 = fma(-2.0, t44, 1.0);
     let t55 = p.i6yy * t54;
     let t56 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t53 + t55;
-    let t57 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t7 * t7 * t50 + t53 + t55;
+    let t57 = fma(t7 * t7, t50, p.i4zz - p.i4xx - p.i5xx + p.i5yy) + t53 + t55;
     let t58 = t5 * t57;
     let t59 = p.i6yy - p.i6xx;
-    let t60 = t58 + 2.0 * t4 * t6 * t8 * t9 * t59;
+    let t60 = fma(2.0 * t4 * t6 * t8 * t9, t59, t58);
     let t61 = t5 * t60;
     let t62 = p.i6xx * (t44 - 1.0);
     let t63 = p.i5zz - p.i5xx + p.i6zz - t46 - t47 + t62;
@@ -1046,16 +1512,20 @@ pub fn coriolis_times(
     let t68 = -p.m3 - p.m4 - p.m5 - p.m6;
     let t69 = p.a3 * t68;
     let t70 = p.m3 * p.r3x;
-    let t71 = p.a3 * (t69 - 2.0 * t70);
+    let t71 = p.a3 * fma(-2.0, t70, t69);
     let t72 = p.d4 * (p.m4 + p.m5 + p.m6);
     let t73 = p.m4 * p.r4y;
     let t74 = p.m6 * p.r6z * t6;
-    let t75 = p.d4 * (t72 + 2.0 * t73 + 2.0 * t74);
+    let t75 = p.d4 * fma(2.0, t74, fma(2.0, t73, t72));
     let t76 = p.r3x * p.r3x;
     let t77 = p.m3 * (t36 - t76);
     let t78 = p.m4 * p.r4y * p.r4y;
-    let t79 = p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t46 + t47
-        + t49 + t61 + 2.0 * t67 + t71 + t75 + t77 + t78;
+    let t79 = fma(
+        2.0,
+        t67,
+        p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t46 + t47 + t49
+            + t61,
+    ) + t71 + t75 + t77 + t78;
     let t80 = t2 * t79;
     let t81 = t6 * t63;
     let t82 = p.d4 * p.m6 * p.r6z;
@@ -1067,31 +1537,63 @@ pub fn coriolis_times(
     let t88 = p.m3 * p.r3z;
     let t89 = t72 + t73 + t74 + t88;
     let t90 = p.m3 * p.r3x * p.r3z;
-    let t91 = t7 * t87 + p.a3 * t89 + t90;
+    let t91 = fma(p.a3, t89, t7 * t87) + t90;
     let t92 = t3 * t91;
     let t93 = p.m6 * p.r6z * t4 * t7;
     let t94 = t69 - t70 + t93;
-    let t95 = t80 + 2.0 * t92 + p.a2 * t94;
-    let t96 = p.i4xx - p.i4zz + p.i5xx - p.i5yy + t7 * t7 * t63 + p.i6xx * t54
-        + p.i6yy * t52;
+    let t95 = fma(p.a2, t94, fma(2.0, t92, t80));
+    let t96 = fma(
+        p.i6yy,
+        t52,
+        fma(p.i6xx, t54, fma(t7 * t7, t63, p.i4xx - p.i4zz + p.i5xx - p.i5yy)),
+    );
     let t97 = t4 * t6 * t8 * t9 * t85;
-    let t98 = t5 * t96 + 2.0 * t97;
+    let t98 = fma(2.0, t97, t5 * t96);
     let t99 = t51 - t65;
     let t100 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
     let t101 = p.d4 * (-p.m4 - p.m5 - p.m6);
-    let t102 = p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t46 - t47
-        + t62 - t78 + t5 * t98 + 2.0 * t7 * t99 + p.a3 * (2.0 * t70 + t100)
-        + p.d4 * (t101 - 2.0 * t73 - 2.0 * t74) + p.m3 * (t76 - t36);
+    let t0_f = fma(
+        p.a3,
+        fma(2.0, t70, t100),
+        fma(
+            2.0 * t7,
+            t99,
+            fma(
+                t5,
+                t98,
+                p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t46 - t47
+                    + t62 - t78,
+            ),
+        ),
+    );
+    let t102 = fma(
+        p.m3,
+        t76 - t36,
+        fma(p.d4, fma(-2.0, t74, fma(-2.0, t73, t101)), t0_f),
+    );
     let t103 = t2 * t91;
-    let t104 = t3 * t102 + 2.0 * t103 + p.a2 * t89;
-    let t105 = t0 * t95 + t1 * t104;
+    let t104 = fma(p.a2, t89, fma(2.0, t103, t3 * t102));
+    let t105 = fma(t1, t104, t0 * t95);
     let t106 = t2 * t94;
-    let t107 = p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
-        - p.i6zz + t46 + t47 + t49 + t61 + 2.0 * t67 + t71 + t75 + t77 + t78
-        + p.a2
-            * (2.0 * t106 + p.a2 * (-p.m2 - p.m3 - p.m4 - p.m5 - p.m6)
-                - 2.0 * p.m2 * p.r2x) + p.m2 * (p.r2y * p.r2y - p.r2x * p.r2x);
-    let t108 = t82 + t6 * t50;
+    let t107 = fma(
+        p.m2,
+        fma(-p.r2x, p.r2x, p.r2y * p.r2y),
+        fma(
+            p.a2,
+            fma(
+                -2.0 * p.m2,
+                p.r2x,
+                fma(p.a2, -p.m2 - p.m3 - p.m4 - p.m5 - p.m6, 2.0 * t106),
+            ),
+            fma(
+                2.0,
+                t67,
+                p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
+                    - p.i6zz + t46 + t47 + t49 + t61,
+            ) + t71 + t75 + t77 + t78,
+        ),
+    );
+    let t108 = fma(t6, t50, t82);
     let t109 = t4 * t108;
     let t110 = t5 * t8 * t9 * t59;
     let t111 = t109 + t110;
@@ -1099,238 +1601,361 @@ pub fn coriolis_times(
     let t113 = t101 - t73 - t74 - t88;
     let t114 = t2 * t113;
     let t115 = p.a3 * t113;
-    let t116 = t112 - t90 + p.a2 * (t114 - p.m2 * p.r2y) + t115 - p.m2 * p.r2x * p.r2y;
+    let t116 = fma(
+        -p.m2 * p.r2x,
+        p.r2y,
+        fma(p.a2, fma(-p.m2, p.r2y, t114), t112 - t90) + t115,
+    );
     let t117 = t3 * t79;
     let t118 = t112 - t90 + t115;
     let t119 = t70 - t93 + t100;
     let t120 = p.m6 * p.r6z * (t37 - t38);
     let t121 = t4 * t57;
     let t122 = t5 * t6 * t8 * t9 * t85;
-    let t123 = t121 - t45 + 2.0 * t122;
-    let t124 = t6 * t8 * t9 * t59 + t5 * t123 + p.d3 * t94 + p.m3 * p.r3y * t35;
+    let t123 = fma(2.0, t122, t121 - t45);
+    let t124 = fma(p.m3 * p.r3y, t35, fma(p.d3, t94, fma(t5, t123, t6 * t8 * t9 * t59)));
     let t125 = t2 * t124;
     let t126 = t5 * t108;
     let t127 = t4 * t8 * t9 * t85;
     let t128 = t126 + t127;
     let t129 = p.m3 * p.r3y * p.r3z;
-    let t130 = t7 * t128 + p.d3 * t89 - t129;
+    let t130 = fma(p.d3, t89, t7 * t128) - t129;
     let t131 = t3 * t124;
     let t132 = t5 * t83;
     let t133 = t4 * t8 * t9 * t59;
     let t134 = t132 + t133;
-    let t135 = t129 + t7 * t134 + p.d3 * t113;
-    let t136 = t4 * t7 * t50 - p.a3 * p.m6 * p.r6z;
+    let t135 = fma(p.d3, t113, fma(t7, t134, t129));
+    let t136 = fma(-p.a3 * p.m6, p.r6z, t4 * t7 * t50);
     let t137 = t3 * t136;
-    let t138 = t2 * t83 + t137;
+    let t138 = fma(t2, t83, t137);
     let t139 = t2 * t136;
-    let t140 = t139 + t3 * t108;
-    let t141 = t0 * t138 + t1 * t140;
-    let t142 = t0 * t3 * t56 + t1 * t2 * t56;
-    let t143 = p.i6xx * (t12 + t13) + p.i6yy * (-t12 - t13);
+    let t140 = fma(t3, t108, t139);
+    let t141 = fma(t1, t140, t0 * t138);
+    let t142 = fma(t1 * t2, t56, t0 * t3 * t56);
+    let t143 = fma(p.i6yy, -t12 - t13, p.i6xx * (t12 + t13));
     let t144 = t3 * t94;
     let t145 = t23 - t24;
-    let t146 = t28 + t1 * t145;
+    let t146 = fma(t1, t145, t28);
     let t147 = t17 + t18;
-    let t148 = t29 + t0 * t147;
-    let t149 = p.i6xx * t146 + p.i6yy * t148;
+    let t148 = fma(t0, t147, t29);
+    let t149 = fma(p.i6yy, t148, p.i6xx * t146);
     let t150 = t3 * t35;
     let t151 = p.r3z * t2;
     let t152 = t3 * t111;
     let t153 = t51 + t120;
-    let t154 = t152 + t2 * t153 - p.a2 * p.m6 * p.r6z * t4;
+    let t154 = fma(-p.a2 * p.m6 * p.r6z, t4, fma(t2, t153, t152));
     let t155 = t2 * t111;
-    let t156 = t64 + p.m6 * p.r6z * (t38 - t37);
-    let t157 = t155 + t3 * t156;
+    let t156 = fma(p.m6 * p.r6z, t38 - t37, t64);
+    let t157 = fma(t3, t156, t155);
     let t158 = p.i4yy + p.i5zz + p.i6zz;
     let t159 = -p.i4yy - p.i5zz - p.i6zz;
     let t160 = p.i6yy * t48;
-    let t161 = p.i5yy + t43 + p.m6 * p.r6z * (p.r6z + p.d4 * t6) + t160;
+    let t161 = fma(p.m6 * p.r6z, fma(p.d4, t6, p.r6z), p.i5yy + t43) + t160;
     let t162 = t3 * t161;
-    let t163 = -p.a2 - p.a3 * t2;
-    let t164 = t162 + p.m6 * p.r6z * t6 * t163;
-    let t165 = t2 * t161 + p.a3 * p.m6 * p.r6z * t3 * t6;
+    let t163 = fma(-p.a3, t2, -p.a2);
+    let t164 = fma(p.m6 * p.r6z * t6, t163, t162);
+    let t165 = fma(p.a3 * p.m6 * p.r6z * t3, t6, t2 * t161);
     let t166 = -t20 - t21;
     let t167 = t15 - t14;
     let t168 = t1 * t167;
-    let t169 = t0 * t166 + t168;
-    let t170 = p.i6xx * t169 + p.i6yy * t31;
+    let t169 = fma(t0, t166, t168);
+    let t170 = fma(p.i6yy, t31, p.i6xx * t169);
     let t171 = t0 * t167;
-    let t172 = t81 + p.m6 * p.r6z * (t34 - p.d4);
-    let t173 = t0 * (2.0 * t3 * t105 + t1 * t107 + 2.0 * t0 * t116);
-    let t174 = t1 * (2.0 * t3 * (t0 * t104 - t1 * t95) + t0 * t107 - 2.0 * t1 * t116);
+    let t172 = fma(p.m6 * p.r6z, t34 - p.d4, t81);
+    let t173 = t0 * fma(2.0 * t0, t116, fma(t1, t107, 2.0 * t3 * t105));
+    let t174 = t1
+        * fma(-2.0 * t1, t116, fma(t0, t107, 2.0 * t3 * fma(-t1, t95, t0 * t104)));
     let t175 = t1
-        * (2.0 * t2 * t105
-            + 2.0 * t3 * (t0 * (2.0 * t103 - t117) + t1 * (t2 * t102 - 2.0 * t92))
-            - 2.0 * p.a2 * t1 * t3 * t94 - 2.0 * p.a2 * t0 * t3 * t113);
-    let t176 = t2 * (t117 + 2.0 * t2 * t118 + 2.0 * p.a2 * t113);
-    let t177 = t3 * (t80 - 2.0 * t3 * t118);
+        * fma(
+            -2.0 * p.a2 * t0 * t3,
+            t113,
+            fma(
+                -2.0 * p.a2 * t1 * t3,
+                t94,
+                fma(
+                    2.0 * t3,
+                    fma(t1, fma(-2.0, t92, t2 * t102), t0 * fma(2.0, t103, -t117)),
+                    2.0 * t2 * t105,
+                ),
+            ),
+        );
+    let t176 = t2 * fma(2.0 * p.a2, t113, fma(2.0 * t2, t118, t117));
+    let t177 = t3 * fma(-2.0 * t3, t118, t80);
     let t178 = t3 * t119;
     let t179 = p.a2 * t3 * t119;
     let t180 = t4 * t60;
-    let t181 = t5 * (t121 - 2.0 * t5 * t6 * t8 * t9 * t59);
+    let t181 = t5 * fma(-2.0 * t5 * t6 * t8 * t9, t59, t121);
     let t182 = p.a3 * p.m6 * p.r6z * t5 * t7;
-    let t183 = t180 + t181 - 2.0 * t182;
+    let t183 = fma(-2.0, t182, t180 + t181);
     let t184 = t127 - t132;
     let t185 = t4 * t98;
-    let t186 = t5 * (t4 * t96 - 2.0 * t122);
+    let t186 = t5 * fma(-2.0, t122, t4 * t96);
     let t187 = p.a2 * p.m6 * p.r6z * t2 * t5 * t7;
     let t188 = t133 - t126;
     let t189 = t1
-        * (2.0 * t3
-            * (t0 * (t2 * t183 + 2.0 * t3 * t7 * t184 - p.a2 * p.m6 * p.r6z * t5 * t7)
-                + t1 * (t3 * (2.0 * t182 + t185 + t186) + 2.0 * t2 * t7 * t184))
-            + t1 * (t180 + t181 - 2.0 * t182 - 2.0 * t187) + 2.0 * t0 * t7 * t188);
-    let t190 = t3 * (t3 * t183 + 2.0 * t2 * t7 * t188);
+        * fma(
+            2.0 * t0 * t7,
+            t188,
+            fma(
+                t1,
+                fma(-2.0, t187, fma(-2.0, t182, t180 + t181)),
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(2.0 * t2 * t7, t184, t3 * (fma(2.0, t182, t185) + t186)),
+                        t0
+                            * fma(
+                                -p.a2 * p.m6 * p.r6z * t5,
+                                t7,
+                                fma(2.0 * t3 * t7, t184, t2 * t183),
+                            ),
+                    ),
+            ),
+        );
+    let t190 = t3 * fma(2.0 * t2 * t7, t188, t3 * t183);
     let t191 = p.m6 * p.r6z * t7 * t42;
     let t192 = t6 * t7 * t50;
-    let t193 = t5 * (2.0 * t5 * t6 * t7 * t50 - 2.0 * t4 * t7 * t8 * t9 * t59);
+    let t193 = t5 * fma(-2.0 * t4 * t7 * t8 * t9, t59, 2.0 * t5 * t6 * t7 * t50);
     let t194 = t6 * t66;
     let t195 = t6 * t7 * t63;
     let t196 = p.d4 * p.m6 * p.r6z * t7;
-    let t197 = t193 + 2.0 * t194 + 2.0 * t195 - 2.0 * t196;
-    let t198 = t6 * t87 - t45 - t4 * t7 * t7 * t63;
-    let t199 = t5 * (2.0 * t5 * t6 * t7 * t63 - 2.0 * t4 * t7 * t8 * t9 * t85);
+    let t197 = fma(-2.0, t196, fma(2.0, t195, fma(2.0, t194, t193)));
+    let t198 = fma(-t4 * t7 * t7, t63, fma(t6, t87, -t45));
+    let t199 = t5 * fma(-2.0 * t4 * t7 * t8 * t9, t85, 2.0 * t5 * t6 * t7 * t63);
     let t200 = p.a2 * p.m6 * p.r6z * t7;
     let t201 = p.m6 * p.r6z * t2 * t4 * t6;
     let t202 = p.a2 * p.m6 * p.r6z * t2 * t4 * t6;
     let t203 = t6 * t111;
     let t204 = t4 * t7 * t7 * t50;
+    let t1_f = fma(-2.0, t196, fma(2.0, t195, fma(2.0, t194, t193)));
     let t205 = t1
-        * (2.0 * t3
-            * (t0 * (t2 * t197 + 2.0 * t3 * t198 + p.a2 * p.m6 * p.r6z * t4 * t6)
-                + t1
-                    * (t3 * (2.0 * t192 + 2.0 * t196 + t199 + 2.0 * t6 * t99)
-                        + 2.0 * t2 * t198 - t200))
-            + t1 * (t193 + 2.0 * t194 + 2.0 * t195 - 2.0 * t196 + 2.0 * t202)
-            + 2.0 * t0 * (t45 + t203 - t204 + p.a2 * p.m6 * p.r6z * t2 * t7));
-    let t206 = t3 * (2.0 * t200 + t3 * t197 + 2.0 * t2 * (t45 + t203 - t204));
-    let t207 = t6 * (t51 + 2.0 * t120);
+        * fma(
+            2.0 * t0,
+            fma(p.a2 * p.m6 * p.r6z * t2, t7, t45 + t203 - t204),
+            fma(
+                t1,
+                fma(2.0, t202, t1_f),
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(
+                            2.0 * t2,
+                            t198,
+                            t3 * fma(2.0 * t6, t99, fma(2.0, t196, 2.0 * t192) + t199),
+                        ) - t200,
+                        t0
+                            * fma(
+                                p.a2 * p.m6 * p.r6z * t4,
+                                t6,
+                                fma(2.0 * t3, t198, t2 * t197),
+                            ),
+                    ),
+            ),
+        );
+    let t206 = t3 * fma(2.0 * t2, t45 + t203 - t204, fma(t3, t197, 2.0 * t200));
+    let t207 = t6 * fma(2.0, t120, t51);
     let t208 = p.i6yy * t8 * t9;
     let t209 = p.i6xx * t8 * t9;
-    let t210 = 2.0 * t208 - 2.0 * t209;
+    let t210 = fma(-2.0, t209, 2.0 * t208);
     let t211 = t7 * t7 * t210;
-    let t212 = 4.0 * t209 - 4.0 * t208 + t211;
-    let t213 = 2.0 * t209 - 2.0 * t208;
+    let t212 = fma(-4.0, t208, 4.0 * t209) + t211;
+    let t213 = fma(-2.0, t208, 2.0 * t209);
     let t214 = t7 * t7 * t213;
-    let t215 = 2.0 * t208 - 2.0 * t209
-        + t5
-            * (t5 * t212 - 2.0 * t4 * t6 * t9 * t9 * t59 + 2.0 * t4 * t6 * t8 * t8 * t59)
-        + 2.0 * t214;
-    let t216 = t4 * t6 * t213 - t5 * t9 * t9 * t85 + t5 * t8 * t8 * t85;
+    let t215 = fma(
+        2.0,
+        t214,
+        fma(
+            t5,
+            fma(
+                2.0 * t4 * t6 * t8 * t8,
+                t59,
+                fma(-2.0 * t4 * t6 * t9 * t9, t59, t5 * t212),
+            ),
+            fma(-2.0, t209, 2.0 * t208),
+        ),
+    );
+    let t216 = fma(t5 * t8 * t8, t85, fma(-t5 * t9 * t9, t85, t4 * t6 * t213));
     let t217 = t5
-        * (t5 * (4.0 * t208 - 4.0 * t209 + t214) - 2.0 * t4 * t6 * t9 * t9 * t85
-            + 2.0 * t4 * t6 * t8 * t8 * t85);
-    let t218 = t4 * t6 * t210 - t5 * t9 * t9 * t59 + t5 * t8 * t8 * t59;
+        * fma(
+            2.0 * t4 * t6 * t8 * t8,
+            t85,
+            fma(-2.0 * t4 * t6 * t9 * t9, t85, t5 * (fma(-4.0, t209, 4.0 * t208) + t214)),
+        );
+    let t218 = fma(t5 * t8 * t8, t59, fma(-t5 * t9 * t9, t59, t4 * t6 * t210));
     let t219 = t1
-        * (2.0 * t3
-            * (t0 * (t2 * t215 + 2.0 * t3 * t7 * t216)
-                + t1
-                    * (t3 * (2.0 * t209 - 2.0 * t208 + 2.0 * t211 + t217)
-                        + 2.0 * t2 * t7 * t216)) + t1 * t215 + 2.0 * t0 * t7 * t218);
-    let t220 = t3 * (t3 * t215 + 2.0 * t2 * t7 * t218);
-    let t221 = t1 * (t2 * t130 - t131);
-    let t222 = t0 * (t125 - t3 * t135);
-    let t223 = t4 * t123 + t5 * (2.0 * t97 - t58) - p.d3 * p.m6 * p.r6z * t5 * t7;
-    let t224 = t1 * (t2 * t223 + t3 * t7 * (t109 - t86) - p.a2 * p.m6 * p.r6z * t4 * t7);
+        * fma(
+            2.0 * t0 * t7,
+            t218,
+            fma(
+                t1,
+                t215,
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(
+                            2.0 * t2 * t7,
+                            t216,
+                            t3 * (fma(2.0, t211, fma(-2.0, t208, 2.0 * t209)) + t217),
+                        ),
+                        t0 * fma(2.0 * t3 * t7, t216, t2 * t215),
+                    ),
+            ),
+        );
+    let t220 = t3 * fma(2.0 * t2 * t7, t218, t3 * t215);
+    let t221 = t1 * fma(t2, t130, -t131);
+    let t222 = t0 * fma(-t3, t135, t125);
+    let t223 = fma(
+        -p.d3 * p.m6 * p.r6z * t5,
+        t7,
+        fma(t5, fma(2.0, t97, -t58), t4 * t123),
+    );
+    let t224 = t1
+        * fma(-p.a2 * p.m6 * p.r6z * t4, t7, fma(t3 * t7, t109 - t86, t2 * t223));
     let t225 = t84 - t110;
-    let t226 = t0 * (t3 * t223 + t2 * t7 * t225);
+    let t226 = t0 * fma(t2 * t7, t225, t3 * t223);
     let t227 = p.a3 * p.m6 * p.r6z * t6;
     let t228 = t5 * t7 * t8 * t9 * t85;
-    let t229 = t5 * (2.0 * t4 * t6 * t7 * t50 - t227 - 2.0 * t228) - t7 * t8 * t9 * t59
-        + p.d3 * p.m6 * p.r6z * t4 * t6;
+    let t229 = fma(
+        p.d3 * p.m6 * p.r6z * t4,
+        t6,
+        fma(
+            -t7 * t8 * t9,
+            t59,
+            t5 * fma(-2.0, t228, fma(2.0 * t4 * t6 * t7, t50, -t227)),
+        ),
+    );
     let t230 = p.d3 * p.m6 * p.r6z * t7;
     let t231 = t1
-        * (t2 * t229 + t3 * (t6 * t128 - t5 * t7 * t7 * t50 - t230)
-            - p.a2 * p.m6 * p.r6z * t5 * t6);
+        * fma(
+            -p.a2 * p.m6 * p.r6z * t5,
+            t6,
+            fma(t3, fma(-t5 * t7 * t7, t50, t6 * t128) - t230, t2 * t229),
+        );
     let t232 = t6 * t134;
     let t233 = t5 * t7 * t7 * t63;
-    let t234 = t0 * (t3 * t229 + t2 * (t230 + t232 - t233));
+    let t234 = t0 * fma(t2, t230 + t232 - t233, t3 * t229);
     let t235 = t5 * t6 * t9 * t9 * t85;
     let t236 = t5 * t6 * t8 * t8 * t85;
-    let t237 = t6 * t8 * t8 * t59 - t6 * t9 * t9 * t59
-        + t5 * (t4 * t212 - 2.0 * t235 + 2.0 * t236);
+    let t237 = fma(
+        t5,
+        fma(2.0, t236, fma(-2.0, t235, t4 * t212)),
+        fma(-t6 * t9 * t9, t59, t6 * t8 * t8 * t59),
+    );
     let t238 = t1
-        * (t2 * t237
-            + t3 * t7 * (t5 * t6 * t210 - t4 * t9 * t9 * t85 + t4 * t8 * t8 * t85));
-    let t239 = t5 * t6 * t213 - t4 * t9 * t9 * t59 + t4 * t8 * t8 * t59;
+        * fma(
+            t3 * t7,
+            fma(t4 * t8 * t8, t85, fma(-t4 * t9 * t9, t85, t5 * t6 * t210)),
+            t2 * t237,
+        );
+    let t239 = fma(t4 * t8 * t8, t59, fma(-t4 * t9 * t9, t59, t5 * t6 * t213));
     let t240 = t7 * t239;
-    let t241 = t0 * (t3 * t237 + t2 * t7 * t239);
-    let t242 = t4 * (t0 * t2 * t56 - t1 * t3 * t56);
-    let t243 = t5 * t6 * t8 * t9 * (p.i6xx * (t10 - t11) + p.i6yy * (t11 - t10));
-    let t244 = t5 * (t7 * (t0 * t140 - t1 * t138) + t242 + 2.0 * t243);
-    let t245 = p.d3 * (t0 * (t106 + t3 * t89) - t1 * (t114 + t144));
+    let t241 = t0 * fma(t2 * t7, t239, t3 * t237);
+    let t242 = t4 * fma(-t1 * t3, t56, t0 * t2 * t56);
+    let t243 = t5 * t6 * t8 * t9 * fma(p.i6yy, t11 - t10, p.i6xx * (t10 - t11));
+    let t244 = t5 * fma(2.0, t243, fma(t7, fma(-t1, t138, t0 * t140), t242));
+    let t245 = p.d3 * fma(-t1, t114 + t144, t0 * fma(t3, t89, t106));
     let t246 = t0 * t145;
     let t247 = t1 * t147;
-    let t248 = t8 * t9 * (p.i6xx * (t246 - t32) + p.i6yy * (t33 - t247));
-    let t249 = t0 * (t2 * t35 - p.r3z * t3);
-    let t250 = p.m3 * p.r3y * (t249 - t1 * (t150 + t151));
-    let t251 = t8 * t9 * (p.i6xx * (t246 + t247) + p.i6yy * (t32 + t33));
-    let t252 = t4 * (t7 * t141 + t4 * t142 + 2.0 * t5 * t6 * t8 * t9 * t143);
+    let t248 = t8 * t9 * fma(p.i6yy, t33 - t247, p.i6xx * (t246 - t32));
+    let t249 = t0 * fma(-p.r3z, t3, t2 * t35);
+    let t250 = p.m3 * p.r3y * fma(-t1, t150 + t151, t249);
+    let t251 = t8 * t9 * fma(p.i6yy, t32 + t33, p.i6xx * (t246 + t247));
+    let t252 = t4 * fma(2.0 * t5 * t6 * t8 * t9, t143, fma(t4, t142, t7 * t141));
     let t253 = t5
-        * (t7 * (-t0 * t3 * t5 * t7 * t50 - t1 * t2 * t5 * t7 * t50) - t5 * t142
-            + 2.0 * t4 * t6 * t8 * t9 * t143);
+        * fma(
+            2.0 * t4 * t6 * t8 * t9,
+            t143,
+            fma(-t5, t142, t7 * fma(-t1 * t2 * t5 * t7, t50, -t0 * t3 * t5 * t7 * t50)),
+        );
     let t254 = p.d3
-        * (-p.m6 * p.r6z * t0 * t3 * t5 * t7 - p.m6 * p.r6z * t1 * t2 * t5 * t7);
+        * fma(-p.m6 * p.r6z * t1 * t2 * t5, t7, -p.m6 * p.r6z * t0 * t3 * t5 * t7);
     let t255 = t0 * t2 * t5 * t7;
     let t256 = t1 * t3 * t5 * t7;
-    let t257 = t8 * t9 * (p.i6xx * (t255 - t256) + p.i6yy * (t256 - t255));
+    let t257 = t8 * t9 * fma(p.i6yy, t256 - t255, p.i6xx * (t255 - t256));
     let t258 = t5
-        * (t6 * t141
-            + t7
-                * (t0 * (t3 * t4 * t6 * t50 - t2 * t7 * t63)
-                    + t1 * (t2 * t4 * t6 * t50 - t3 * t7 * t50))
-            - 2.0 * t5 * t7 * t8 * t9 * t143);
+        * fma(
+            -2.0 * t5 * t7 * t8 * t9,
+            t143,
+            fma(
+                t7,
+                fma(
+                    t1,
+                    fma(-t3 * t7, t50, t2 * t4 * t6 * t50),
+                    t0 * fma(-t2 * t7, t63, t3 * t4 * t6 * t50),
+                ),
+                t6 * t141,
+            ),
+        );
     let t259 = p.m6 * p.r6z * t3 * t7;
     let t260 = p.d3
-        * (t0 * (p.m6 * p.r6z * t2 * t7 + p.m6 * p.r6z * t3 * t4 * t6)
-            + t1 * (t201 - t259));
+        * fma(
+            t1,
+            t201 - t259,
+            t0 * fma(p.m6 * p.r6z * t3 * t4, t6, p.m6 * p.r6z * t2 * t7),
+        );
     let t261 = t1 * t166;
-    let t262 = 4.0 * t209 - 4.0 * t208;
+    let t262 = fma(-4.0, t208, 4.0 * t209);
     let t263 = t5
-        * (t7
-            * (t0 * (t2 * t6 * t213 + t3 * t4 * t7 * t210)
-                + t1 * (t2 * t4 * t7 * t210 + t3 * t6 * t210))
-            + t4 * (t0 * t3 * t262 + t1 * t2 * t262) - 2.0 * t5 * t6 * t9 * t9 * t143
-            + 2.0 * t5 * t6 * t8 * t8 * t143);
+        * fma(
+            2.0 * t5 * t6 * t8 * t8,
+            t143,
+            fma(
+                -2.0 * t5 * t6 * t9 * t9,
+                t143,
+                fma(
+                    t4,
+                    fma(t1 * t2, t262, t0 * t3 * t262),
+                    t7
+                        * fma(
+                            t1,
+                            fma(t3 * t6, t210, t2 * t4 * t7 * t210),
+                            t0 * fma(t3 * t4 * t7, t210, t2 * t6 * t213),
+                        ),
+                ),
+            ),
+        );
     let t264 = t9 * t9 * t149;
     let t265 = t8 * t8 * t149;
-    let t266 = t7 * (t0 * t157 - t1 * t154);
+    let t266 = t7 * fma(-t1, t154, t0 * t157);
     let t267 = t1 * t2 * t158;
     let t268 = t0 * t3 * t159;
-    let t269 = t7 * (t0 * (t155 - t3 * t153) + t1 * (t2 * t156 - t152));
+    let t269 = t7 * fma(t1, fma(t2, t156, -t152), t0 * fma(-t3, t153, t155));
     let t270 = t0 * t3 * t158;
     let t271 = t1 * t2 * t159;
-    let t272 = t6 * (t0 * t154 + t1 * t157);
+    let t272 = t6 * fma(t1, t157, t0 * t154);
     let t273 = t7
-        * (t0 * (t2 * t6 * t50 - t3 * t4 * t7 * t50)
-            + t1 * (t3 * t6 * t63 - t2 * t4 * t7 * t50));
+        * fma(
+            t1,
+            fma(-t2 * t4 * t7, t50, t3 * t6 * t63),
+            t0 * fma(-t3 * t4 * t7, t50, t2 * t6 * t50),
+        );
     let t274 = t7
-        * (t0 * (t3 * t218 + t2 * t7 * t210) + t1 * (t2 * t218 + t3 * t7 * t213));
+        * fma(t1, fma(t3 * t7, t213, t2 * t218), t0 * fma(t2 * t7, t210, t3 * t218));
     let t275 = t0 * t165;
-    let t276 = t5 * (t275 - t1 * t164);
-    let t277 = t8 * t9 * (p.i6xx * (t171 - t261) + p.i6yy * (t26 - t27));
+    let t276 = t5 * fma(-t1, t164, t275);
+    let t277 = t8 * t9 * fma(p.i6yy, t26 - t27, p.i6xx * (t171 - t261));
     let t278 = p.d3 * p.m6 * p.r6z * (t30 - t168);
-    let t279 = t5 * (t275 + t1 * (p.a3 * p.m6 * p.r6z * t2 * t6 - t162));
+    let t279 = t5 * fma(t1, fma(p.a3 * p.m6 * p.r6z * t2, t6, -t162), t275);
     let t280 = p.d3 * p.m6 * p.r6z * t31;
-    let t281 = t4 * (t0 * t164 + t1 * t165);
+    let t281 = t4 * fma(t1, t165, t0 * t164);
     let t282 = t0 * t3 * t5 * t6;
     let t283 = t1 * t2 * t5 * t6;
-    let t284 = t8 * t9 * (p.i6xx * (t282 + t283) + p.i6yy * (-t282 - t283));
-    let t285 = p.d3 * p.m6 * p.r6z * (t0 * t2 * t5 * t6 - t1 * t3 * t5 * t6);
-    let t286 = t5 * (t0 * t3 * t213 + t1 * t2 * t213);
+    let t284 = t8 * t9 * fma(p.i6yy, -t282 - t283, p.i6xx * (t282 + t283));
+    let t285 = p.d3 * p.m6 * p.r6z * fma(-t1 * t3 * t5, t6, t0 * t2 * t5 * t6);
+    let t286 = t5 * fma(t1 * t2, t213, t0 * t3 * t213);
     let t287 = t9 * t9 * t170;
     let t288 = t8 * t8 * t170;
     let t289 = p.i6zz * (t28 - t29);
     let t290 = p.i6zz * t146;
-    let t291 = p.i6zz * (t1 * t2 * t5 * t7 + t0 * t3 * t5 * t7);
+    let t291 = p.i6zz * fma(t0 * t3 * t5, t7, t1 * t2 * t5 * t7);
     let t292 = p.i6zz * t169;
-    let t293 = 2.0 * t114 - 2.0 * t178;
-    let t294 = p.a2 * (2.0 * t259 - 2.0 * t201);
+    let t293 = fma(-2.0, t178, 2.0 * t114);
+    let t294 = p.a2 * fma(-2.0, t201, 2.0 * t259);
     let t295 = p.a3 * p.m6 * p.r6z * t4 * t6;
     let t296 = p.a2 * (t259 - t201);
-    let t297 = t6 * (t133 + t5 * t172);
+    let t297 = t6 * fma(t5, t172, t133);
     let t298 = p.a2 * p.m6 * p.r6z * t3 * t7;
-    let t299 = t5 * (p.i5yy + t43 + t160 + p.m6 * p.r6z * (p.r6z + t6 * t39));
+    let t299 = t5 * fma(p.m6 * p.r6z, fma(t6, t39, p.r6z), p.i5yy + t43 + t160);
     let t300 = t4 * t213;
     let t301 = p.i6zz * t4 * t7;
     let t302 = p.i6zz * t5 * t6;
@@ -1338,178 +1963,411 @@ pub fn coriolis_times(
     let t304 = t7 * t9 * t9 * t59;
     let t305 = t7 * t8 * t8 * t59;
     let t306 = p.i6zz * t7;
-    let t307 = 0.5 * t173 + 0.5 * t174;
-    let t308 = 0.5 * t175 + 0.5 * t176 + 0.5 * t177 - t179;
-    let t309 = t187 + 0.5 * t189 + 0.5 * t190 + t191;
-    let t310 = 0.5 * t192 - t202 + 0.5 * t205 + 0.5 * t206 + 0.5 * t207;
-    let t311 = 0.5 * t211 + 0.5 * t219 + 0.5 * t220;
-    let t312 = 0.5 * t221 + 0.5 * t222 + 0.5 * t244 + 0.5 * t245 + 0.5 * t248
-        + 0.5 * t250;
-    let t313 = 0.5 * t224 + 0.5 * t226 + 0.5 * t266 - 0.5 * t267 + 0.5 * t268;
-    let t314 = 0.5 * t231 + 0.5 * t234 + 0.5 * t276 + 0.5 * t277 + 0.5 * t278;
-    let t315 = 0.5 * t238 + 0.5 * t241 + 0.5 * t289;
-    let t316 = 0.5 * t252 + 0.5 * t253 + 0.5 * t254 + 0.5 * t257 + 0.5 * t269
-        - 0.5 * t270 + 0.5 * t271;
-    let t317 = 0.5 * t258 + 0.5 * t260
-        + t8 * t9 * (p.i6xx * (t27 + t171) + p.i6yy * (t26 + t261)) + 0.5 * t279
-        + 0.5 * t280;
-    let t318 = 0.5 * t263 - 0.5 * t264 + 0.5 * t265 + 0.5 * t290;
-    let t319 = 0.5 * t272 + 0.5 * t273 + 0.5 * t281 + 0.5 * t284 + 0.5 * t285;
-    let t320 = 0.5 * t274 + 0.5 * t291;
-    let t321 = 0.5 * t286 - 0.5 * t287 + 0.5 * t288 + 0.5 * t292;
-    let t322 = 0.5 * t221 + 0.5 * t222 - 0.5 * t244 - 0.5 * t245 - 0.5 * t248
-        - 0.5 * t250;
-    let t323 = 0.5 * t224 + 0.5 * t226 - 0.5 * t266 + 0.5 * t267 - 0.5 * t268;
-    let t324 = 0.5 * t231 + 0.5 * t234 - 0.5 * t276 - 0.5 * t277 - 0.5 * t278;
-    let t325 = 0.5 * t238 + 0.5 * t241 - 0.5 * t289;
-    let t326 = t182 + 0.5 * t185 + 0.5 * t186 + t187;
+    let t307 = fma(0.5, t174, 0.5 * t173);
+    let t308 = fma(0.5, t177, fma(0.5, t176, 0.5 * t175)) - t179;
+    let t309 = fma(0.5, t190, fma(0.5, t189, t187)) + t191;
+    let t2_f = fma(0.5, t206, fma(0.5, t205, fma(0.5, t192, -t202)));
+    let t310 = fma(0.5, t207, t2_f);
+    let t311 = fma(0.5, t220, fma(0.5, t219, 0.5 * t211));
+    let t3_f = fma(0.5, t245, fma(0.5, t244, fma(0.5, t222, 0.5 * t221)));
+    let t312 = fma(0.5, t250, fma(0.5, t248, t3_f));
+    let t4_f = fma(-0.5, t267, fma(0.5, t266, fma(0.5, t226, 0.5 * t224)));
+    let t313 = fma(0.5, t268, t4_f);
+    let t5_f = fma(0.5, t277, fma(0.5, t276, fma(0.5, t234, 0.5 * t231)));
+    let t314 = fma(0.5, t278, t5_f);
+    let t315 = fma(0.5, t289, fma(0.5, t241, 0.5 * t238));
+    let t6_f = fma(0.5, t257, fma(0.5, t254, fma(0.5, t253, 0.5 * t252)));
+    let t316 = fma(0.5, t271, fma(-0.5, t270, fma(0.5, t269, t6_f)));
+    let t7_f = fma(
+        0.5,
+        t279,
+        fma(
+            t8 * t9,
+            fma(p.i6yy, t26 + t261, p.i6xx * (t27 + t171)),
+            fma(0.5, t260, 0.5 * t258),
+        ),
+    );
+    let t317 = fma(0.5, t280, t7_f);
+    let t318 = fma(0.5, t290, fma(0.5, t265, fma(-0.5, t264, 0.5 * t263)));
+    let t8_f = fma(0.5, t284, fma(0.5, t281, fma(0.5, t273, 0.5 * t272)));
+    let t319 = fma(0.5, t285, t8_f);
+    let t320 = fma(0.5, t291, 0.5 * t274);
+    let t321 = fma(0.5, t292, fma(0.5, t288, fma(-0.5, t287, 0.5 * t286)));
+    let t9_f = fma(-0.5, t245, fma(-0.5, t244, fma(0.5, t222, 0.5 * t221)));
+    let t322 = fma(-0.5, t250, fma(-0.5, t248, t9_f));
+    let t10_f = fma(0.5, t267, fma(-0.5, t266, fma(0.5, t226, 0.5 * t224)));
+    let t323 = fma(-0.5, t268, t10_f);
+    let t11_f = fma(-0.5, t277, fma(-0.5, t276, fma(0.5, t234, 0.5 * t231)));
+    let t324 = fma(-0.5, t278, t11_f);
+    let t325 = fma(-0.5, t289, fma(0.5, t241, 0.5 * t238));
+    let t326 = fma(0.5, t186, fma(0.5, t185, t182)) + t187;
     let t327 = dq4 * t326;
-    let t328 = 0.5 * t199 - t196 + 0.5 * t294 - t295;
-    let t329 = t209 - t208 + 0.5 * t217;
+    let t328 = fma(0.5, t294, fma(0.5, t199, -t196)) - t295;
+    let t329 = fma(0.5, t217, t209 - t208);
     let t330 = dq6 * t329;
     let t331 = dq2 * p.a2 * t293;
-    let t332 = 0.5 * t199 - t196 - 0.5 * t202 - t295 + 0.5 * t296 + 0.5 * t298;
-    let t333 = 0.5 * t97 - 0.5 * t233 + 0.5 * t297 - 0.5 * t299;
-    let t334 = 0.5 * t240 + 0.5 * t301;
+    let t12_f = fma(0.5, t296, fma(-0.5, t202, fma(0.5, t199, -t196)) - t295);
+    let t332 = fma(0.5, t298, t12_f);
+    let t333 = fma(-0.5, t299, fma(0.5, t297, fma(-0.5, t233, 0.5 * t97)));
+    let t334 = fma(0.5, t301, 0.5 * t240);
     let t335 = dq6 * t334;
-    let t336 = 0.5 * t236 - 0.5 * t235 + 0.5 * t300 + 0.5 * t302;
+    let t336 = fma(0.5, t302, fma(0.5, t300, fma(-0.5, t235, 0.5 * t236)));
     let t337 = dq6 * t336;
     let t338 = dq2 * t329;
     let t339 = dq3 * t329;
     let t340 = dq4 * t334;
     let t341 = dq5 * t336;
-    let t342 = 0.5 * t244 - 0.5 * t221 - 0.5 * t222 + 0.5 * t245 + 0.5 * t248
-        + 0.5 * t250;
-    let t343 = 0.5 * t252 + 0.5 * t253 + 0.5 * t254 + 0.5 * t257 - 0.5 * t269
-        + 0.5 * t270 - 0.5 * t271;
-    let t344 = 0.5 * t258 + 0.5 * t260 - 0.5 * t279 - 0.5 * t280;
-    let t345 = 0.5 * t263 - 0.5 * t264 + 0.5 * t265 - 0.5 * t290;
-    let t346 = t182 + 0.5 * t185 + 0.5 * t186;
+    let t13_f = fma(0.5, t245, fma(-0.5, t222, fma(-0.5, t221, 0.5 * t244)));
+    let t342 = fma(0.5, t250, fma(0.5, t248, t13_f));
+    let t14_f = fma(0.5, t257, fma(0.5, t254, fma(0.5, t253, 0.5 * t252)));
+    let t343 = fma(-0.5, t271, fma(0.5, t270, fma(-0.5, t269, t14_f)));
+    let t344 = fma(-0.5, t280, fma(-0.5, t279, fma(0.5, t260, 0.5 * t258)));
+    let t345 = fma(-0.5, t290, fma(0.5, t265, fma(-0.5, t264, 0.5 * t263)));
+    let t346 = fma(0.5, t186, fma(0.5, t185, t182));
     let t347 = dq4 * t346;
-    let t348 = 0.5 * t199 - t196 + 0.5 * t202 - t295 + 0.5 * t296 - 0.5 * t298;
-    let t349 = 0.5 * t199 - t196 - t295;
-    let t350 = 0.5 * t97 + 0.5 * t232 - 0.5 * t233 - 0.5 * t303;
-    let t351 = 0.5 * t266 - 0.5 * t224 - 0.5 * t226 - 0.5 * t267 + 0.5 * t268;
-    let t352 = 0.5 * t269 - 0.5 * t252 - 0.5 * t253 - 0.5 * t254 - 0.5 * t257
-        - 0.5 * t270 + 0.5 * t271;
-    let t353 = 0.5 * t272 + 0.5 * t273 - 0.5 * t281 - 0.5 * t284 - 0.5 * t285;
-    let t354 = 0.5 * t274 - 0.5 * t291;
-    let t355 = -t182 - 0.5 * t185 - 0.5 * t186;
+    let t15_f = fma(0.5, t296, fma(0.5, t202, fma(0.5, t199, -t196)) - t295);
+    let t348 = fma(-0.5, t298, t15_f);
+    let t349 = fma(0.5, t199, -t196) - t295;
+    let t350 = fma(-0.5, t303, fma(-0.5, t233, fma(0.5, t232, 0.5 * t97)));
+    let t16_f = fma(-0.5, t267, fma(-0.5, t226, fma(-0.5, t224, 0.5 * t266)));
+    let t351 = fma(0.5, t268, t16_f);
+    let t17_f = fma(-0.5, t254, fma(-0.5, t253, fma(-0.5, t252, 0.5 * t269)));
+    let t352 = fma(0.5, t271, fma(-0.5, t270, fma(-0.5, t257, t17_f)));
+    let t18_f = fma(-0.5, t284, fma(-0.5, t281, fma(0.5, t273, 0.5 * t272)));
+    let t353 = fma(-0.5, t285, t18_f);
+    let t354 = fma(-0.5, t291, 0.5 * t274);
+    let t355 = fma(-0.5, t186, fma(-0.5, t185, -t182));
     let t356 = dq3 * t355;
-    let t357 = 0.5 * t297 - 0.5 * t97 - 0.5 * t233 + 0.5 * t299;
-    let t358 = 0.5 * t240 - 0.5 * t301;
+    let t357 = fma(0.5, t299, fma(-0.5, t233, fma(-0.5, t97, 0.5 * t297)));
+    let t358 = fma(-0.5, t301, 0.5 * t240);
     let t359 = dq6 * t358;
-    let t360 = 0.5 * t232 - 0.5 * t97 - 0.5 * t233 + 0.5 * t303;
+    let t360 = fma(0.5, t303, fma(-0.5, t233, fma(-0.5, t97, 0.5 * t232)));
     let t361 = dq4 * t6 * t7 * t50;
-    let t362 = 0.5 * t305 - 0.5 * t304 - 0.5 * t306;
+    let t362 = fma(-0.5, t306, fma(-0.5, t304, 0.5 * t305));
     let t363 = dq4 * t7 * t7 * t210;
-    let t364 = 0.5 * t276 - 0.5 * t231 - 0.5 * t234 + 0.5 * t277 + 0.5 * t278;
-    let t365 = 0.5 * t279 - 0.5 * t258 - 0.5 * t260 + 0.5 * t280;
-    let t366 = 0.5 * t281 - 0.5 * t272 - 0.5 * t273 + 0.5 * t284 + 0.5 * t285;
-    let t367 = 0.5 * t286 - 0.5 * t287 + 0.5 * t288 - 0.5 * t292;
-    let t368 = t196 - 0.5 * t199 - 0.5 * t202 + t295 - 0.5 * t296 + 0.5 * t298;
-    let t369 = 0.5 * t97 + 0.5 * t233 - 0.5 * t297 - 0.5 * t299;
-    let t370 = 0.5 * t236 - 0.5 * t235 + 0.5 * t300 - 0.5 * t302;
+    let t19_f = fma(0.5, t277, fma(-0.5, t234, fma(-0.5, t231, 0.5 * t276)));
+    let t364 = fma(0.5, t278, t19_f);
+    let t365 = fma(0.5, t280, fma(-0.5, t260, fma(-0.5, t258, 0.5 * t279)));
+    let t20_f = fma(0.5, t284, fma(-0.5, t273, fma(-0.5, t272, 0.5 * t281)));
+    let t366 = fma(0.5, t285, t20_f);
+    let t367 = fma(-0.5, t292, fma(0.5, t288, fma(-0.5, t287, 0.5 * t286)));
+    let t21_f = fma(-0.5, t296, fma(-0.5, t202, fma(-0.5, t199, t196)) + t295);
+    let t368 = fma(0.5, t298, t21_f);
+    let t369 = fma(-0.5, t299, fma(-0.5, t297, fma(0.5, t233, 0.5 * t97)));
+    let t370 = fma(-0.5, t302, fma(0.5, t300, fma(-0.5, t235, 0.5 * t236)));
     let t371 = dq6 * t370;
-    let t372 = 0.5 * t97 - 0.5 * t232 + 0.5 * t233 - 0.5 * t303;
-    let t373 = 0.5 * t305 - 0.5 * t304 + 0.5 * t306;
+    let t372 = fma(-0.5, t303, fma(0.5, t233, fma(-0.5, t232, 0.5 * t97)));
+    let t373 = fma(0.5, t306, fma(-0.5, t304, 0.5 * t305));
     let t374 = t209 - t208;
-    let t375 = 0.5 * t289 - 0.5 * t238 - 0.5 * t241;
-    let t376 = 0.5 * t264 - 0.5 * t263 - 0.5 * t265 + 0.5 * t290;
-    let t377 = 0.5 * t291 - 0.5 * t274;
-    let t378 = 0.5 * t287 - 0.5 * t286 - 0.5 * t288 + 0.5 * t292;
-    let t379 = t208 - t209 - 0.5 * t217;
+    let t375 = fma(-0.5, t241, fma(-0.5, t238, 0.5 * t289));
+    let t376 = fma(0.5, t290, fma(-0.5, t265, fma(-0.5, t263, 0.5 * t264)));
+    let t377 = fma(-0.5, t274, 0.5 * t291);
+    let t378 = fma(0.5, t292, fma(-0.5, t288, fma(-0.5, t286, 0.5 * t287)));
+    let t379 = fma(-0.5, t217, t208 - t209);
     let t380 = dq2 * t379;
     let t381 = dq3 * t379;
-    let t382 = 0.5 * t301 - 0.5 * t240;
+    let t382 = fma(-0.5, t240, 0.5 * t301);
     let t383 = dq4 * t382;
-    let t384 = 0.5 * t235 - 0.5 * t236 - 0.5 * t300 + 0.5 * t302;
+    let t384 = fma(0.5, t302, fma(-0.5, t300, fma(-0.5, t236, 0.5 * t235)));
     let t385 = dq5 * t384;
-    let t386 = 0.5 * t304 - 0.5 * t305 - 0.5 * t306;
+    let t386 = fma(-0.5, t306, fma(-0.5, t305, 0.5 * t304));
+    let t22_f = fma(dq5, t310, fma(dq4, t309, fma(dq3, t308, dq2 * t307)));
+    let t23_f = fma(
+        dq4,
+        t313,
+        fma(
+            dq3,
+            t312,
+            fma(
+                dq2,
+                fma(
+                    -t1,
+                    fma(-p.m2 * p.r2y, p.r2z, fma(t2, t135, t131)),
+                    t0
+                        * fma(
+                            -p.m2 * p.r2x,
+                            p.r2z,
+                            fma(
+                                p.a2,
+                                fma(
+                                    -p.m6 * p.r6z * t5,
+                                    t7,
+                                    fma(p.m3, p.r3y, fma(-p.m2, p.r2z, p.d3 * t68)),
+                                ),
+                                fma(t3, t130, t125),
+                            ),
+                        ),
+                ),
+                dq1 * t307,
+            ),
+        ),
+    );
+    let t24_f = fma(
+        dq4,
+        t316,
+        fma(
+            dq3,
+            fma(
+                p.m3 * p.r3y,
+                fma(t1, -t150 - t151, t249),
+                fma(
+                    p.d3,
+                    fma(t1, fma(t2, t89, -t144), t0 * fma(-t3, t113, t106)),
+                    t5
+                        * fma(
+                            t7,
+                            fma(t1, fma(t2, t108, -t137), t0 * fma(-t3, t83, t139)),
+                            fma(2.0, t243, t242),
+                        ),
+                ) + t251,
+            ),
+            fma(dq2, t312, dq1 * t308),
+        ),
+    );
+    let t25_f = fma(
+        dq4 * t7,
+        fma(
+            t1,
+            fma(p.m6 * p.r6z * t3, -t40 - t41, t2 * t188),
+            t0 * fma(p.a2 * p.m6 * p.r6z, t5, fma(p.m6 * p.r6z * t2, t42, t3 * t188)),
+        ),
+        fma(dq3, t316, fma(dq2, t313, dq1 * t309)),
+    );
+    let t26_f = fma(dq4, t319, fma(dq3, t317, fma(dq2, t314, dq1 * t310)));
+    let t27_f = fma(dq4, t320, fma(dq3, t318, fma(dq2, t315, dq1 * t311)));
+    let t28_f = fma(
+        fma(dq6, t320, fma(dq5, t319, t25_f)),
+        v[3],
+        fma(
+            fma(dq6, t318, fma(dq5, t317, t24_f)),
+            v[2],
+            fma(
+                fma(dq6, t315, fma(dq5, t314, t23_f)),
+                v[1],
+                fma(dq6, t311, t22_f) * v[0],
+            ),
+        ),
+    );
+    let t29_f = fma(
+        dq5,
+        t324,
+        fma(dq4, t323, fma(dq3, t322, dq1 * fma(-0.5, t174, -0.5 * t173))),
+    );
+    let t30_f = fma(
+        dq3 * p.a2,
+        t114 - t178,
+        fma(0.5, t331, fma(dq1, t322, t327 + t330)),
+    );
+    let t31_f = fma(
+        dq4 * t7,
+        fma(t4, t172, -t110),
+        fma(dq3, t326, fma(dq2, t326, dq1 * t323)),
+    );
+    let t32_f = fma(dq4, t333, fma(dq3, t332, fma(dq2, t328, dq1 * t324)));
+    let t33_f = fma(
+        fma(dq5, t333, t31_f) + t335,
+        v[3],
+        fma(
+            fma(dq5, t332, t30_f),
+            v[2],
+            fma(
+                fma(dq5, t328, fma(0.5 * dq3 * p.a2, t293, t327)) + t330,
+                v[1],
+                fma(dq6, t325, t29_f) * v[0],
+            ),
+        ),
+    );
+    let t34_f = fma(
+        dq5,
+        t344,
+        fma(
+            dq4,
+            t343,
+            fma(dq2, t342, dq1 * fma(-0.5, t177, fma(-0.5, t176, fma(-0.5, t175, t179)))),
+        ),
+    );
+    let t35_f = fma(dq3, t346, fma(dq2, t346, fma(dq1, t343, t335)));
+    let t36_f = fma(dq3, t349, fma(dq2, t348, fma(dq1, t344, t337)));
+    let t37_f = fma(
+        fma(dq5, t350, fma(dq4 * t7, t225, t35_f)),
+        v[3],
+        fma(
+            fma(dq5, t349, t330 + t347),
+            v[2],
+            fma(
+                fma(dq5, t348, fma(dq1, t342, fma(-0.5, t331, t330)) + t347),
+                v[1],
+                fma(dq6, t345, t34_f) * v[0],
+            ),
+        ),
+    );
+    let t38_f = fma(
+        dq5,
+        t353,
+        fma(
+            dq3,
+            t352,
+            fma(dq2, t351, dq1 * (fma(-0.5, t190, fma(-0.5, t189, -t187)) - t191)),
+        ),
+    );
+    let t39_f = fma(
+        dq5 * t6 * t8 * t9,
+        t59,
+        fma(dq3, t360, fma(dq2, t357, dq1 * t353)) + t361,
+    );
+    let t40_f = fma(0.5, t363, fma(dq3, t358, fma(dq2, t358, dq1 * t354)));
+    let t41_f = fma(
+        fma(0.5 * dq6 * t7 * t7, t210, dq5 * t6 * t7 * t50),
+        v[3],
+        fma(
+            fma(dq5, t360, fma(dq2, t355, fma(dq1, t352, t356 + t359))),
+            v[2],
+            fma(
+                fma(
+                    dq5,
+                    t357,
+                    fma(dq2, fma(-0.5, t186, fma(-0.5, t185, -t182)) - t187, dq1 * t351)
+                        + t356,
+                ) + t359,
+                v[1],
+                fma(dq6, t354, t38_f) * v[0],
+            ),
+        ),
+    );
+    let t42_f = fma(-0.5, t206, fma(-0.5, t205, fma(-0.5, t192, t202)));
+    let t43_f = fma(
+        dq4,
+        t366,
+        fma(dq3, t365, fma(dq2, t364, dq1 * fma(-0.5, t207, t42_f))),
+    );
+    let t44_f = fma(
+        dq3,
+        fma(-0.5, t199, t196) + t295,
+        fma(dq2, t368, fma(dq1, t365, t371)),
+    );
+    let t45_f = fma(dq3, t372, fma(dq2, t369, fma(dq1, t366, -t361)));
+    let t46_f = fma(dq4, t373, fma(dq3, t370, fma(dq2, t370, dq1 * t367)));
+    let t47_f = fma(
+        fma(dq6, t373, t45_f),
+        v[3],
+        fma(
+            fma(dq4, t372, t44_f),
+            v[2],
+            fma(
+                fma(
+                    dq4,
+                    t369,
+                    fma(
+                        dq3,
+                        t368,
+                        fma(
+                            dq2,
+                            fma(-0.5, t294, fma(-0.5, t199, t196)) + t295,
+                            dq1 * t364,
+                        ),
+                    ),
+                ) + t371,
+                v[1],
+                fma(dq6, t367, t43_f) * v[0],
+            ),
+        ),
+    );
+    let t48_f = fma(
+        dq4,
+        t377,
+        fma(
+            dq3,
+            t376,
+            fma(dq2, t375, dq1 * fma(-0.5, t220, fma(-0.5, t219, -0.5 * t211))),
+        ),
+    );
+    let t49_f = fma(dq3, t382, fma(dq2, t382, fma(-0.5, t363, dq1 * t377)));
+    let t50_f = fma(dq4, t386, fma(dq3, t384, fma(dq2, t384, dq1 * t378)));
+    let t51_f = fma(
+        fma(dq5, t386, t49_f),
+        v[3],
+        fma(
+            fma(dq1, t376, t380 + t381 + t383 + t385),
+            v[2],
+            fma(
+                fma(dq1, t375, t380) + t381 + t383 + t385,
+                v[1],
+                fma(dq5, t378, t48_f) * v[0],
+            ),
+        ),
+    );
     [
-        (dq2 * t307 + dq3 * t308 + dq4 * t309 + dq5 * t310 + dq6 * t311) * v[0]
-            + (dq1 * t307
-                + dq2
-                    * (t0
-                        * (t125 + t3 * t130
-                            + p.a2
-                                * (p.d3 * t68 - p.m2 * p.r2z + p.m3 * p.r3y
-                                    - p.m6 * p.r6z * t5 * t7) - p.m2 * p.r2x * p.r2z)
-                        - t1 * (t131 + t2 * t135 - p.m2 * p.r2y * p.r2z)) + dq3 * t312
-                + dq4 * t313 + dq5 * t314 + dq6 * t315) * v[1]
-            + (dq1 * t308 + dq2 * t312
-                + dq3
-                    * (t5
-                        * (t242 + 2.0 * t243
-                            + t7 * (t0 * (t139 - t3 * t83) + t1 * (t2 * t108 - t137)))
-                        + p.d3 * (t0 * (t106 - t3 * t113) + t1 * (t2 * t89 - t144))
-                        + t251 + p.m3 * p.r3y * (t249 + t1 * (-t150 - t151)))
-                + dq4 * t316 + dq5 * t317 + dq6 * t318) * v[2]
-            + (dq1 * t309 + dq2 * t313 + dq3 * t316
-                + dq4 * t7
-                    * (t0
-                        * (t3 * t188 + p.m6 * p.r6z * t2 * t42
-                            + p.a2 * p.m6 * p.r6z * t5)
-                        + t1 * (t2 * t188 + p.m6 * p.r6z * t3 * (-t40 - t41)))
-                + dq5 * t319 + dq6 * t320) * v[3]
-            + (dq1 * t310 + dq2 * t314 + dq3 * t317 + dq4 * t319
-                + dq5
-                    * (t251
-                        + t5
-                            * (t0
-                                * (-p.d4 * p.m6 * p.r6z * t3 * t7
-                                    - p.m6 * p.r6z * t7 * t163)
-                                + t1
-                                    * (-p.d4 * p.m6 * p.r6z * t2 * t7
-                                        - p.a3 * p.m6 * p.r6z * t3 * t7))
-                        + p.d3 * p.m6 * p.r6z * t148) + dq6 * t321) * v[4]
-            + (dq1 * t311 + dq2 * t315 + dq3 * t318 + dq4 * t320 + dq5 * t321) * v[5],
-        (dq1 * (-0.5 * t173 - 0.5 * t174) + dq3 * t322 + dq4 * t323 + dq5 * t324
-            + dq6 * t325) * v[0]
-            + (0.5 * dq3 * p.a2 * t293 + t327 + dq5 * t328 + t330) * v[1]
-            + (t327 + t330 + dq1 * t322 + 0.5 * t331 + dq3 * p.a2 * (t114 - t178)
-                + dq5 * t332) * v[2]
-            + (dq1 * t323 + dq2 * t326 + dq3 * t326 + dq4 * t7 * (t4 * t172 - t110)
-                + dq5 * t333 + t335) * v[3]
-            + (dq1 * t324 + dq2 * t328 + dq3 * t332 + dq4 * t333
-                + dq5
-                    * (p.m6 * p.r6z * t6 * (-p.a3 - p.a2 * t2) - t228
-                        - p.m6 * p.r6z * t4 * t7 * t39) + t337) * v[4]
-            + (dq1 * t325 + t338 + t339 + t340 + t341) * v[5],
-        (dq1 * (t179 - 0.5 * t175 - 0.5 * t176 - 0.5 * t177) + dq2 * t342 + dq4 * t343
-            + dq5 * t344 + dq6 * t345) * v[0]
-            + (t330 - 0.5 * t331 + dq1 * t342 + t347 + dq5 * t348) * v[1]
-            + (t330 + t347 + dq5 * t349) * v[2]
-            + (t335 + dq1 * t343 + dq2 * t346 + dq3 * t346 + dq4 * t7 * t225
-                + dq5 * t350) * v[3]
-            + (t337 + dq1 * t344 + dq2 * t348 + dq3 * t349 + dq4 * t350
-                + dq5 * (-t227 - t228 - p.d4 * p.m6 * p.r6z * t4 * t7)) * v[4]
-            + (t338 + t339 + t340 + t341 + dq1 * t345) * v[5],
-        (dq1 * (-t187 - 0.5 * t189 - 0.5 * t190 - t191) + dq2 * t351 + dq3 * t352
-            + dq5 * t353 + dq6 * t354) * v[0]
-            + (dq1 * t351 + dq2 * (-t182 - 0.5 * t185 - 0.5 * t186 - t187) + t356
-                + dq5 * t357 + t359) * v[1]
-            + (t356 + t359 + dq1 * t352 + dq2 * t355 + dq5 * t360) * v[2]
-            + (dq5 * t6 * t7 * t50 + 0.5 * dq6 * t7 * t7 * t210) * v[3]
-            + (dq1 * t353 + dq2 * t357 + dq3 * t360 + t361 + dq5 * t6 * t8 * t9 * t59
-                + dq6 * t362) * v[4]
-            + (dq1 * t354 + dq2 * t358 + dq3 * t358 + 0.5 * t363 + dq5 * t362) * v[5],
-        (dq1 * (t202 - 0.5 * t192 - 0.5 * t205 - 0.5 * t206 - 0.5 * t207) + dq2 * t364
-            + dq3 * t365 + dq4 * t366 + dq6 * t367) * v[0]
-            + (dq1 * t364 + dq2 * (t196 - 0.5 * t199 - 0.5 * t294 + t295) + dq3 * t368
-                + dq4 * t369 + t371) * v[1]
-            + (t371 + dq1 * t365 + dq2 * t368 + dq3 * (t196 - 0.5 * t199 + t295)
-                + dq4 * t372) * v[2]
-            + (dq1 * t366 - t361 + dq2 * t369 + dq3 * t372 + dq6 * t373) * v[3]
-            + dq6 * t374 * v[4]
-            + (dq1 * t367 + dq2 * t370 + dq3 * t370 + dq4 * t373 + dq5 * t374) * v[5],
-        (dq1 * (-0.5 * t211 - 0.5 * t219 - 0.5 * t220) + dq2 * t375 + dq3 * t376
-            + dq4 * t377 + dq5 * t378) * v[0]
-            + (dq1 * t375 + t380 + t381 + t383 + t385) * v[1]
-            + (t380 + t381 + t383 + t385 + dq1 * t376) * v[2]
-            + (dq1 * t377 - 0.5 * t363 + dq2 * t382 + dq3 * t382 + dq5 * t386) * v[3]
-            + (dq1 * t378 + dq2 * t384 + dq3 * t384 + dq4 * t386 + dq5 * (t208 - t209))
-                * v[4],
+        fma(
+            fma(dq5, t321, t27_f),
+            v[5],
+            fma(
+                fma(
+                    dq6,
+                    t321,
+                    fma(
+                        dq5,
+                        fma(
+                            p.d3 * p.m6 * p.r6z,
+                            t148,
+                            fma(
+                                t5,
+                                fma(
+                                    t1,
+                                    fma(
+                                        -p.a3 * p.m6 * p.r6z * t3,
+                                        t7,
+                                        -p.d4 * p.m6 * p.r6z * t2 * t7,
+                                    ),
+                                    t0
+                                        * fma(
+                                            -p.m6 * p.r6z * t7,
+                                            t163,
+                                            -p.d4 * p.m6 * p.r6z * t3 * t7,
+                                        ),
+                                ),
+                                t251,
+                            ),
+                        ),
+                        t26_f,
+                    ),
+                ),
+                v[4],
+                t28_f,
+            ),
+        ),
+        fma(
+            fma(dq1, t325, t338) + t339 + t340 + t341,
+            v[5],
+            fma(
+                fma(
+                    dq5,
+                    fma(
+                        -p.m6 * p.r6z * t4 * t7,
+                        t39,
+                        fma(p.m6 * p.r6z * t6, fma(-p.a2, t2, -p.a3), -t228),
+                    ),
+                    t32_f,
+                ) + t337,
+                v[4],
+                t33_f,
+            ),
+        ),
+        fma(
+            fma(dq1, t345, t338 + t339 + t340 + t341),
+            v[5],
+            fma(
+                fma(
+                    dq5,
+                    fma(-p.d4 * p.m6 * p.r6z * t4, t7, -t227 - t228),
+                    fma(dq4, t350, t36_f),
+                ),
+                v[4],
+                t37_f,
+            ),
+        ),
+        fma(fma(dq5, t362, t40_f), v[5], fma(fma(dq6, t362, t39_f), v[4], t41_f)),
+        fma(fma(dq5, t374, t46_f), v[5], fma(dq6 * t374, v[4], t47_f)),
+        fma(fma(dq5, t208 - t209, t50_f), v[4], t51_f),
     ]
 }
 /// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
@@ -1542,7 +2400,7 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
     let t20 = t3 * t4 * t7;
     let t21 = t2 * t6;
     let t22 = t21 - t20;
-    let t23 = t1 * t16 + t0 * t22;
+    let t23 = fma(t0, t22, t1 * t16);
     let t24 = p.r2y * p.r2y;
     let t25 = p.a2 * t3;
     let t26 = p.a3 + p.r3x;
@@ -1559,14 +2417,14 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
     let t37 = p.i5xx - p.i5zz - p.i6zz + t33 + t34 + t36;
     let t38 = t7 * t37;
     let t39 = t7 * t7 * t37;
-    let t40 = 2.0 * t31 - 1.0;
+    let t40 = fma(2.0, t31, -1.0);
     let t41 = p.i6xx * t40;
-    let t42 = 1.0 - 2.0 * t31;
+    let t42 = fma(-2.0, t31, 1.0);
     let t43 = p.i6yy * t42;
     let t44 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t41 + t43;
     let t45 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t39 + t41 + t43;
     let t46 = p.i6yy - p.i6xx;
-    let t47 = t5 * (t5 * t45 + 2.0 * t4 * t6 * t8 * t9 * t46);
+    let t47 = t5 * fma(2.0 * t4 * t6 * t8 * t9, t46, t5 * t45);
     let t48 = p.i6xx * (t31 - 1.0);
     let t49 = p.i5zz - p.i5xx + p.i6zz - t33 - t34 + t48;
     let t50 = t7 * t49;
@@ -1575,17 +2433,21 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
     let t53 = -p.m3 - p.m4 - p.m5 - p.m6;
     let t54 = p.a3 * t53;
     let t55 = p.m3 * p.r3x;
-    let t56 = p.a3 * (t54 - 2.0 * t55);
+    let t56 = p.a3 * fma(-2.0, t55, t54);
     let t57 = p.m4 + p.m5 + p.m6;
     let t58 = p.d4 * t57;
     let t59 = p.m4 * p.r4y;
     let t60 = p.m6 * p.r6z * t6;
-    let t61 = p.d4 * (t58 + 2.0 * t59 + 2.0 * t60);
+    let t61 = p.d4 * fma(2.0, t60, fma(2.0, t59, t58));
     let t62 = p.r3x * p.r3x;
     let t63 = p.m3 * (t27 - t62);
     let t64 = p.m4 * p.r4y * p.r4y;
-    let t65 = p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t33 + t34
-        + t36 + t47 + 2.0 * t52 + t56 + t61 + t63 + t64;
+    let t65 = fma(
+        2.0,
+        t52,
+        p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t33 + t34 + t36
+            + t47,
+    ) + t56 + t61 + t63 + t64;
     let t66 = t6 * t49;
     let t67 = p.d4 * p.m6 * p.r6z;
     let t68 = t66 - t67;
@@ -1593,20 +2455,31 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
     let t70 = p.m3 * p.r3z;
     let t71 = t58 + t59 + t60 + t70;
     let t72 = p.m3 * p.r3x * p.r3z;
-    let t73 = t7 * (t4 * t68 + t5 * t8 * t9 * t69) + p.a3 * t71 + t72;
+    let t73 = fma(p.a3, t71, t7 * fma(t5 * t8 * t9, t69, t4 * t68)) + t72;
     let t74 = p.m6 * p.r6z * t4 * t7;
     let t75 = t54 - t55 + t74;
     let t76 = t5
-        * (t5
-            * (p.i4xx - p.i4zz + p.i5xx - p.i5yy + t7 * t7 * t49 + p.i6xx * t42
-                + p.i6yy * t40) + 2.0 * t4 * t6 * t8 * t9 * t69);
+        * fma(
+            2.0 * t4 * t6 * t8 * t9,
+            t69,
+            t5
+                * fma(
+                    p.i6yy,
+                    t40,
+                    fma(
+                        p.i6xx,
+                        t42,
+                        fma(t7 * t7, t49, p.i4xx - p.i4zz + p.i5xx - p.i5yy),
+                    ),
+                ),
+        );
     let t77 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
     let t78 = p.d4 * (-p.m4 - p.m5 - p.m6);
     let t79 = t2 * t75;
     let t80 = p.m2 * p.r2x;
     let t81 = p.r2x * p.r2x;
-    let t82 = t67 + t6 * t37;
-    let t83 = t4 * t82 + t5 * t8 * t9 * t46;
+    let t82 = fma(t6, t37, t67);
+    let t83 = fma(t5 * t8 * t9, t46, t4 * t82);
     let t84 = t7 * t83;
     let t85 = t78 - t59 - t60 - t70;
     let t86 = t2 * t85;
@@ -1615,95 +2488,259 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
     let t89 = p.a2 * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6);
     let t90 = p.m6 * p.r6z * (t28 - t29);
     let t91 = t5 * t6 * t8 * t9 * t69;
-    let t92 = t6 * t8 * t9 * t46 + t5 * (t4 * t45 - t32 + 2.0 * t91) + p.d3 * t75
-        + p.m3 * p.r3y * t26;
+    let t92 = fma(
+        p.m3 * p.r3y,
+        t26,
+        fma(p.d3, t75, fma(t5, fma(2.0, t91, fma(t4, t45, -t32)), t6 * t8 * t9 * t46)),
+    );
     let t93 = p.m3 * p.r3y * p.r3z;
     let t94 = t4 * t8 * t9 * t46;
-    let t95 = t5 * t68 + t94;
-    let t96 = t1
-        * (t2 * t92 + t3 * (t7 * (t5 * t82 + t4 * t8 * t9 * t69) + p.d3 * t71 - t93)
-            + p.a2 * (p.d3 * t53 - p.m2 * p.r2z + p.m3 * p.r3y - p.m6 * p.r6z * t5 * t7)
-            - p.m2 * p.r2x * p.r2z)
-        + t0 * (t3 * t92 + t2 * (t93 + t7 * t95 + p.d3 * t85) - p.m2 * p.r2y * p.r2z);
-    let t97 = t4 * t7 * t37 - p.a3 * p.m6 * p.r6z;
-    let t98 = t5
-        * (t7 * (t0 * (t2 * t68 + t3 * t97) + t1 * (t2 * t97 + t3 * t82))
-            + t4 * (t0 * t3 * t44 + t1 * t2 * t44)
-            + 2.0 * t5 * t6 * t8 * t9 * (p.i6xx * (t10 + t11) + p.i6yy * (-t10 - t11)))
-        + p.d3 * (t0 * (t86 + t3 * t75) + t1 * (t79 + t3 * t71))
-        + t8 * t9
-            * (p.i6xx * (t0 * t16 + t1 * (t20 - t21))
-                + p.i6yy * (t1 * t22 + t0 * (t14 + t15)))
-        + p.m3 * p.r3y * (t0 * (t3 * t26 + p.r3z * t2) + t1 * (t2 * t26 - p.r3z * t3));
-    let t99 = t7
-        * (t0 * (t3 * t83 + t2 * (t38 + t90) - p.a2 * p.m6 * p.r6z * t4)
-            + t1 * (t2 * t83 + t3 * (t50 + p.m6 * p.r6z * (t29 - t28))))
-        + t0 * t2 * (p.i4yy + p.i5zz + p.i6zz) + t1 * t3 * (-p.i4yy - p.i5zz - p.i6zz);
+    let t95 = fma(t5, t68, t94);
+    let t96 = fma(
+        t0,
+        fma(-p.m2 * p.r2y, p.r2z, fma(t2, fma(p.d3, t85, fma(t7, t95, t93)), t3 * t92)),
+        t1
+            * fma(
+                -p.m2 * p.r2x,
+                p.r2z,
+                fma(
+                    p.a2,
+                    fma(
+                        -p.m6 * p.r6z * t5,
+                        t7,
+                        fma(p.m3, p.r3y, fma(-p.m2, p.r2z, p.d3 * t53)),
+                    ),
+                    fma(
+                        t3,
+                        fma(p.d3, t71, t7 * fma(t4 * t8 * t9, t69, t5 * t82)) - t93,
+                        t2 * t92,
+                    ),
+                ),
+            ),
+    );
+    let t97 = fma(-p.a3 * p.m6, p.r6z, t4 * t7 * t37);
+    let t98 = fma(
+        p.m3 * p.r3y,
+        fma(t1, fma(-p.r3z, t3, t2 * t26), t0 * fma(p.r3z, t2, t3 * t26)),
+        fma(
+            t8 * t9,
+            fma(
+                p.i6yy,
+                fma(t0, t14 + t15, t1 * t22),
+                p.i6xx * fma(t1, t20 - t21, t0 * t16),
+            ),
+            fma(
+                p.d3,
+                fma(t1, fma(t3, t71, t79), t0 * fma(t3, t75, t86)),
+                t5
+                    * fma(
+                        2.0 * t5 * t6 * t8 * t9,
+                        fma(p.i6yy, -t10 - t11, p.i6xx * (t10 + t11)),
+                        fma(
+                            t4,
+                            fma(t1 * t2, t44, t0 * t3 * t44),
+                            t7
+                                * fma(
+                                    t1,
+                                    fma(t3, t82, t2 * t97),
+                                    t0 * fma(t3, t97, t2 * t68),
+                                ),
+                        ),
+                    ),
+            ),
+        ),
+    );
+    let t99 = fma(
+        t1 * t3,
+        -p.i4yy - p.i5zz - p.i6zz,
+        fma(
+            t0 * t2,
+            p.i4yy + p.i5zz + p.i6zz,
+            t7
+                * fma(
+                    t1,
+                    fma(t3, fma(p.m6 * p.r6z, t29 - t28, t50), t2 * t83),
+                    t0 * fma(-p.a2 * p.m6 * p.r6z, t4, fma(t2, t38 + t90, t3 * t83)),
+                ),
+        ),
+    );
     let t100 = p.i6yy * t35;
-    let t101 = p.i5yy + t30 + p.m6 * p.r6z * (p.r6z + p.d4 * t6) + t100;
+    let t101 = fma(p.m6 * p.r6z, fma(p.d4, t6, p.r6z), p.i5yy + t30) + t100;
     let t102 = t13 - t12;
-    let t103 = t5
-        * (t0 * (t3 * t101 + p.m6 * p.r6z * t6 * (-p.a2 - p.a3 * t2))
-            + t1 * (t2 * t101 + p.a3 * p.m6 * p.r6z * t3 * t6))
-        + t8 * t9
-            * (p.i6xx * (t0 * (-t17 - t18) + t1 * t102)
-                + p.i6yy * (t1 * (t12 - t13) + t0 * t19))
-        + p.d3 * p.m6 * p.r6z * (t1 * t19 + t0 * t102);
+    let t103 = fma(
+        p.d3 * p.m6 * p.r6z,
+        fma(t0, t102, t1 * t19),
+        fma(
+            t8 * t9,
+            fma(
+                p.i6yy,
+                fma(t0, t19, t1 * (t12 - t13)),
+                p.i6xx * fma(t1, t102, t0 * (-t17 - t18)),
+            ),
+            t5
+                * fma(
+                    t1,
+                    fma(p.a3 * p.m6 * p.r6z * t3, t6, t2 * t101),
+                    t0 * fma(p.m6 * p.r6z * t6, fma(-p.a3, t2, -p.a2), t3 * t101),
+                ),
+        ),
+    );
     let t104 = t3 * t85;
-    let t105 = p.a3 * (2.0 * t55 - 2.0 * t74 + t77);
+    let t105 = p.a3 * (fma(-2.0, t74, 2.0 * t55) + t77);
     let t106 = p.m3 * (t27 + t62);
-    let t107 = p.i3yy + p.i4zz + p.i5yy + t30 + t33 + t61 + t64 + t76 + t100 + t105
-        + t106 + p.a2 * (t88 + t104);
-    let t108 = t94 + t5 * (t66 + p.m6 * p.r6z * (t25 - p.d4));
-    let t109 = t91
-        + t4 * (p.i5yy + t30 + t100 + p.m6 * p.r6z * (p.r6z + t6 * (p.d4 - t25)))
-        + p.m6 * p.r6z * t7 * (-p.a3 - p.a2 * t2);
-    let t110 = t91 - t32 + t4 * t101;
+    let t107 = fma(
+        p.a2,
+        t88 + t104,
+        p.i3yy + p.i4zz + p.i5yy + t30 + t33 + t61 + t64 + t76 + t100 + t105 + t106,
+    );
+    let t108 = fma(t5, fma(p.m6 * p.r6z, t25 - p.d4, t66), t94);
+    let t109 = fma(
+        p.m6 * p.r6z * t7,
+        fma(-p.a2, t2, -p.a3),
+        fma(t4, fma(p.m6 * p.r6z, fma(t6, p.d4 - t25, p.r6z), p.i5yy + t30 + t100), t91),
+    );
+    let t110 = fma(t4, t101, t91 - t32);
     let t111 = p.i6zz * t5 * t7 * v[5];
+    let t0_f = fma(
+        p.d4,
+        fma(-2.0, t60, fma(-2.0, t59, t78)),
+        fma(
+            p.a3,
+            fma(2.0, t55, t77),
+            fma(
+                2.0 * t7,
+                t38 - t51,
+                p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t33 - t34
+                    + t48 - t64 + t76,
+            ),
+        ),
+    );
+    let t1_f = fma(
+        p.a2,
+        fma(2.0, t88, 2.0 * t80) + t89,
+        fma(
+            t3,
+            fma(2.0 * p.a2, t85, fma(2.0 * t2, t84 - t72 + t87, t3 * t65)),
+            fma(
+                t1,
+                fma(
+                    2.0 * t0,
+                    fma(
+                        -p.m2 * p.r2x,
+                        p.r2y,
+                        fma(p.a2, fma(-p.m2, p.r2y, t86), t84 - t72) + t87,
+                    ),
+                    fma(
+                        t1,
+                        fma(
+                            p.m2,
+                            t24 - t81,
+                            fma(
+                                p.a2,
+                                fma(
+                                    -2.0,
+                                    t80,
+                                    fma(p.a2, -p.m2 - p.m3 - p.m4 - p.m5 - p.m6, 2.0 * t79),
+                                ),
+                                fma(
+                                    2.0,
+                                    t52,
+                                    p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx
+                                        - p.i5zz - p.i6zz + t33 + t34 + t36 + t47,
+                                ) + t56 + t61 + t63 + t64,
+                            ),
+                        ),
+                        2.0 * t3
+                            * fma(
+                                t1,
+                                fma(
+                                    p.a2,
+                                    t71,
+                                    fma(2.0 * t2, t73, t3 * fma(p.m3, t62 - t27, t0_f)),
+                                ),
+                                t0 * fma(p.a2, t75, fma(2.0 * t3, t73, t2 * t65)),
+                            ),
+                    ),
+                ),
+                p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz,
+            ),
+        ),
+    );
+    let t2_f = fma(
+        p.a3 * p.a3,
+        t57,
+        fma(
+            p.m3,
+            fma(
+                p.r3y,
+                p.r3y,
+                fma(p.d3, fma(-2.0, p.r3y, p.d3), fma(p.a3, fma(2.0, p.r3x, p.a3), t62)),
+            ),
+            fma(t7, fma(2.0, t90, t38), t1_f),
+        ),
+    );
+    let t3_f = fma(
+        t99,
+        v[3],
+        fma(
+            t98,
+            v[2],
+            fma(
+                t96,
+                v[1],
+                fma(p.m2, fma(p.r2z, p.r2z, t81), fma(p.d3 * p.d3, t57, t2_f)) * v[0],
+            ),
+        ),
+    );
+    let t4_f = fma(
+        t7 * t108,
+        v[3],
+        fma(
+            t107,
+            v[2],
+            fma(
+                fma(
+                    p.m2,
+                    t24 + t81,
+                    fma(
+                        p.a2,
+                        fma(2.0, t104, fma(2.0, t88, 2.0 * t80) + t89),
+                        p.i2zz + p.i3yy + p.i4zz + p.i5yy + t30 + t33 + t61 + t64 + t76
+                            + t100,
+                    ) + t105,
+                ) + t106,
+                v[1],
+                t96 * v[0],
+            ),
+        ),
+    );
+    let t5_f = fma(
+        p.i3yy + p.i4zz + p.i5yy + t30 + t33 + t61 + t64 + t76 + t100 + t105 + t106,
+        v[2],
+        fma(t107, v[1], fma(t98, v[0], t111)),
+    );
+    let t6_f = fma(
+        p.i4yy + p.i5zz + p.i6zz + t39,
+        v[3],
+        fma(t7 * t95, v[2], fma(t7 * t108, v[1], t99 * v[0])),
+    );
+    let t7_f = fma(
+        t7 * t8 * t9 * t46,
+        v[3],
+        fma(t110, v[2], fma(t109, v[1], t103 * v[0])),
+    );
+    let t8_f = fma(
+        p.i6zz * t6,
+        v[3],
+        fma(p.i6zz * t5 * t7, v[2], fma(p.i6zz * t5 * t7, v[1], p.i6zz * t23 * v[0])),
+    );
     [
-        (p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz
-            + t1
-                * (2.0 * t3
-                    * (t0 * (t2 * t65 + 2.0 * t3 * t73 + p.a2 * t75)
-                        + t1
-                            * (t3
-                                * (p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz
-                                    + p.i6zz - t33 - t34 + t48 - t64 + t76
-                                    + 2.0 * t7 * (t38 - t51) + p.a3 * (2.0 * t55 + t77)
-                                    + p.d4 * (t78 - 2.0 * t59 - 2.0 * t60) + p.m3 * (t62 - t27))
-                                + 2.0 * t2 * t73 + p.a2 * t71))
-                    + t1
-                        * (p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx
-                            - p.i5zz - p.i6zz + t33 + t34 + t36 + t47 + 2.0 * t52 + t56
-                            + t61 + t63 + t64
-                            + p.a2
-                                * (2.0 * t79 + p.a2 * (-p.m2 - p.m3 - p.m4 - p.m5 - p.m6)
-                                    - 2.0 * t80) + p.m2 * (t24 - t81))
-                    + 2.0 * t0
-                        * (t84 - t72 + p.a2 * (t86 - p.m2 * p.r2y) + t87
-                            - p.m2 * p.r2x * p.r2y))
-            + t3 * (t3 * t65 + 2.0 * t2 * (t84 - t72 + t87) + 2.0 * p.a2 * t85)
-            + p.a2 * (2.0 * t80 + 2.0 * t88 + t89) + t7 * (t38 + 2.0 * t90)
-            + p.m3
-                * (t62 + p.a3 * (p.a3 + 2.0 * p.r3x) + p.d3 * (p.d3 - 2.0 * p.r3y)
-                    + p.r3y * p.r3y) + p.a3 * p.a3 * t57 + p.d3 * p.d3 * t57
-            + p.m2 * (t81 + p.r2z * p.r2z)) * v[0] + t96 * v[1] + t98 * v[2] + t99 * v[3]
-            + t103 * v[4] + p.i6zz * t23 * v[5],
-        t96 * v[0]
-            + (p.i2zz + p.i3yy + p.i4zz + p.i5yy + t30 + t33 + t61 + t64 + t76 + t100
-                + p.a2 * (2.0 * t80 + 2.0 * t88 + t89 + 2.0 * t104) + t105
-                + p.m2 * (t24 + t81) + t106) * v[1] + t107 * v[2] + t7 * t108 * v[3]
-            + t109 * v[4] + t111,
-        t111 + t98 * v[0] + t107 * v[1]
-            + (p.i3yy + p.i4zz + p.i5yy + t30 + t33 + t61 + t64 + t76 + t100 + t105
-                + t106) * v[2] + t7 * t95 * v[3] + t110 * v[4],
-        t99 * v[0] + t7 * t108 * v[1] + t7 * t95 * v[2]
-            + (p.i4yy + p.i5zz + p.i6zz + t39) * v[3] + t7 * t8 * t9 * t46 * v[4]
-            + p.i6zz * t6 * v[5],
-        t103 * v[0] + t109 * v[1] + t110 * v[2] + t7 * t8 * t9 * t46 * v[3]
-            + (p.i5yy + t30 + t33 + t100) * v[4],
-        p.i6zz * t23 * v[0] + p.i6zz * t5 * t7 * v[1] + p.i6zz * t5 * t7 * v[2]
-            + p.i6zz * t6 * v[3] + p.i6zz * v[5],
+        fma(p.i6zz * t23, v[5], fma(t103, v[4], t3_f)),
+        fma(t109, v[4], t4_f) + t111,
+        fma(t110, v[4], fma(t7 * t95, v[3], t5_f)),
+        fma(p.i6zz * t6, v[5], fma(t7 * t8 * t9 * t46, v[4], t6_f)),
+        fma(p.i5yy + t30 + t33 + t100, v[4], t7_f),
+        fma(p.i6zz, v[5], t8_f),
     ]
 }
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
@@ -1753,7 +2790,7 @@ pub fn state_matrices(
     let t28 = t0 * t19;
     let t29 = t1 * t25;
     let t30 = t0 * t22;
-    let t31 = t1 * t16 + t30;
+    let t31 = fma(t1, t16, t30);
     let t32 = t1 * t19;
     let t33 = t0 * t25;
     let t34 = t32 + t33;
@@ -1778,15 +2815,15 @@ pub fn state_matrices(
     let t53 = p.i5xx - p.i5zz - p.i6zz + t49 + t50 + t52;
     let t54 = t7 * t53;
     let t55 = t7 * t7 * t53;
-    let t56 = 2.0 * t47 - 1.0;
+    let t56 = fma(2.0, t47, -1.0);
     let t57 = p.i6xx * t56;
-    let t58 = 1.0 - 2.0 * t47;
+    let t58 = fma(-2.0, t47, 1.0);
     let t59 = p.i6yy * t58;
     let t60 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t57 + t59;
     let t61 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t55 + t57 + t59;
     let t62 = t5 * t61;
     let t63 = p.i6yy - p.i6xx;
-    let t64 = t62 + 2.0 * t4 * t6 * t8 * t9 * t63;
+    let t64 = fma(2.0 * t4 * t6 * t8 * t9, t63, t62);
     let t65 = t5 * t64;
     let t66 = p.i6xx * (t47 - 1.0);
     let t67 = p.i5zz - p.i5xx + p.i6zz - t49 - t50 + t66;
@@ -1797,17 +2834,21 @@ pub fn state_matrices(
     let t72 = -p.m3 - p.m4 - p.m5 - p.m6;
     let t73 = p.a3 * t72;
     let t74 = p.m3 * p.r3x;
-    let t75 = p.a3 * (t73 - 2.0 * t74);
+    let t75 = p.a3 * fma(-2.0, t74, t73);
     let t76 = p.m4 + p.m5 + p.m6;
     let t77 = p.d4 * t76;
     let t78 = p.m4 * p.r4y;
     let t79 = p.m6 * p.r6z * t6;
-    let t80 = p.d4 * (t77 + 2.0 * t78 + 2.0 * t79);
+    let t80 = p.d4 * fma(2.0, t79, fma(2.0, t78, t77));
     let t81 = p.r3x * p.r3x;
     let t82 = p.m3 * (t38 - t81);
     let t83 = p.m4 * p.r4y * p.r4y;
-    let t84 = p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t49 + t50
-        + t52 + t65 + 2.0 * t71 + t75 + t80 + t82 + t83;
+    let t84 = fma(
+        2.0,
+        t71,
+        p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t49 + t50 + t52
+            + t65,
+    ) + t75 + t80 + t82 + t83;
     let t85 = t2 * t84;
     let t86 = t6 * t67;
     let t87 = p.d4 * p.m6 * p.r6z;
@@ -1819,33 +2860,58 @@ pub fn state_matrices(
     let t93 = p.m3 * p.r3z;
     let t94 = t77 + t78 + t79 + t93;
     let t95 = p.m3 * p.r3x * p.r3z;
-    let t96 = t7 * t92 + p.a3 * t94 + t95;
+    let t96 = fma(p.a3, t94, t7 * t92) + t95;
     let t97 = t3 * t96;
     let t98 = p.m6 * p.r6z * t4 * t7;
     let t99 = t73 - t74 + t98;
-    let t100 = t85 + 2.0 * t97 + p.a2 * t99;
-    let t101 = p.i4xx - p.i4zz + p.i5xx - p.i5yy + t7 * t7 * t67 + p.i6xx * t58
-        + p.i6yy * t56;
+    let t100 = fma(p.a2, t99, fma(2.0, t97, t85));
+    let t101 = fma(
+        p.i6yy,
+        t56,
+        fma(p.i6xx, t58, fma(t7 * t7, t67, p.i4xx - p.i4zz + p.i5xx - p.i5yy)),
+    );
     let t102 = t4 * t6 * t8 * t9 * t90;
-    let t103 = t5 * t101 + 2.0 * t102;
+    let t103 = fma(2.0, t102, t5 * t101);
     let t104 = t5 * t103;
     let t105 = t54 - t69;
     let t106 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
     let t107 = p.d4 * (-p.m4 - p.m5 - p.m6);
-    let t108 = p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t49 - t50
-        + t66 - t83 + t104 + 2.0 * t7 * t105 + p.a3 * (2.0 * t74 + t106)
-        + p.d4 * (t107 - 2.0 * t78 - 2.0 * t79) + p.m3 * (t81 - t38);
+    let t0_f = fma(
+        p.d4,
+        fma(-2.0, t79, fma(-2.0, t78, t107)),
+        fma(
+            p.a3,
+            fma(2.0, t74, t106),
+            fma(
+                2.0 * t7,
+                t105,
+                p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t49 - t50
+                    + t66 - t83 + t104,
+            ),
+        ),
+    );
+    let t108 = fma(p.m3, t81 - t38, t0_f);
     let t109 = t2 * t96;
-    let t110 = t3 * t108 + 2.0 * t109 + p.a2 * t94;
-    let t111 = t0 * t100 + t1 * t110;
+    let t110 = fma(p.a2, t94, fma(2.0, t109, t3 * t108));
+    let t111 = fma(t1, t110, t0 * t100);
     let t112 = t2 * t99;
     let t113 = p.m2 * p.r2x;
     let t114 = p.r2x * p.r2x;
-    let t115 = p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
-        - p.i6zz + t49 + t50 + t52 + t65 + 2.0 * t71 + t75 + t80 + t82 + t83
-        + p.a2 * (2.0 * t112 + p.a2 * (-p.m2 - p.m3 - p.m4 - p.m5 - p.m6) - 2.0 * t113)
-        + p.m2 * (t35 - t114);
-    let t116 = t87 + t6 * t53;
+    let t115 = fma(
+        p.m2,
+        t35 - t114,
+        fma(
+            p.a2,
+            fma(-2.0, t113, fma(p.a2, -p.m2 - p.m3 - p.m4 - p.m5 - p.m6, 2.0 * t112)),
+            fma(
+                2.0,
+                t71,
+                p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
+                    - p.i6zz + t49 + t50 + t52 + t65,
+            ) + t75 + t80 + t82 + t83,
+        ),
+    );
+    let t116 = fma(t6, t53, t87);
     let t117 = t4 * t116;
     let t118 = t5 * t8 * t9 * t63;
     let t119 = t117 + t118;
@@ -1853,258 +2919,383 @@ pub fn state_matrices(
     let t121 = t107 - t78 - t79 - t93;
     let t122 = t2 * t121;
     let t123 = p.a3 * t121;
-    let t124 = t120 - t95 + p.a2 * (t122 - p.m2 * p.r2y) + t123 - p.m2 * p.r2x * p.r2y;
-    let t125 = 2.0 * t3 * t111 + t1 * t115 + 2.0 * t0 * t124;
+    let t124 = fma(
+        -p.m2 * p.r2x,
+        p.r2y,
+        fma(p.a2, fma(-p.m2, p.r2y, t122), t120 - t95) + t123,
+    );
+    let t125 = fma(2.0 * t0, t124, fma(t1, t115, 2.0 * t3 * t111));
     let t126 = t3 * t84;
     let t127 = t120 - t95 + t123;
-    let t128 = t126 + 2.0 * t2 * t127 + 2.0 * p.a2 * t121;
+    let t128 = fma(2.0 * p.a2, t121, fma(2.0 * t2, t127, t126));
     let t129 = t74 - t98 + t106;
     let t130 = t2 * t129;
     let t131 = p.a2 * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6);
     let t132 = p.m6 * p.r6z * (t39 - t40);
-    let t133 = t54 + 2.0 * t132;
+    let t133 = fma(2.0, t132, t54);
     let t134 = t4 * t61;
     let t135 = t5 * t6 * t8 * t9 * t90;
-    let t136 = t134 - t48 + 2.0 * t135;
-    let t137 = t6 * t8 * t9 * t63 + t5 * t136 + p.d3 * t99 + p.m3 * p.r3y * t37;
+    let t136 = fma(2.0, t135, t134 - t48);
+    let t137 = fma(p.m3 * p.r3y, t37, fma(p.d3, t99, fma(t5, t136, t6 * t8 * t9 * t63)));
     let t138 = t2 * t137;
     let t139 = t5 * t116;
     let t140 = t4 * t8 * t9 * t90;
     let t141 = t139 + t140;
     let t142 = p.m3 * p.r3y * p.r3z;
-    let t143 = t7 * t141 + p.d3 * t94 - t142;
-    let t144 = t138 + t3 * t143
-        + p.a2 * (p.d3 * t72 - p.m2 * p.r2z + p.m3 * p.r3y - p.m6 * p.r6z * t5 * t7)
-        - p.m2 * p.r2x * p.r2z;
+    let t143 = fma(p.d3, t94, t7 * t141) - t142;
+    let t144 = fma(
+        -p.m2 * p.r2x,
+        p.r2z,
+        fma(
+            p.a2,
+            fma(-p.m6 * p.r6z * t5, t7, fma(p.m3, p.r3y, fma(-p.m2, p.r2z, p.d3 * t72))),
+            fma(t3, t143, t138),
+        ),
+    );
     let t145 = t3 * t137;
     let t146 = t5 * t88;
     let t147 = t4 * t8 * t9 * t63;
     let t148 = t146 + t147;
     let t149 = t7 * t148;
-    let t150 = t142 + t149 + p.d3 * t121;
-    let t151 = t145 + t2 * t150 - p.m2 * p.r2y * p.r2z;
-    let t152 = t4 * t7 * t53 - p.a3 * p.m6 * p.r6z;
+    let t150 = fma(p.d3, t121, t142 + t149);
+    let t151 = fma(-p.m2 * p.r2y, p.r2z, fma(t2, t150, t145));
+    let t152 = fma(-p.a3 * p.m6, p.r6z, t4 * t7 * t53);
     let t153 = t3 * t152;
-    let t154 = t2 * t88 + t153;
+    let t154 = fma(t2, t88, t153);
     let t155 = t2 * t152;
-    let t156 = t155 + t3 * t116;
-    let t157 = t0 * t154 + t1 * t156;
-    let t158 = t0 * t3 * t60 + t1 * t2 * t60;
-    let t159 = p.i6xx * (t12 + t13) + p.i6yy * (-t12 - t13);
-    let t160 = t7 * t157 + t4 * t158 + 2.0 * t5 * t6 * t8 * t9 * t159;
+    let t156 = fma(t3, t116, t155);
+    let t157 = fma(t1, t156, t0 * t154);
+    let t158 = fma(t1 * t2, t60, t0 * t3 * t60);
+    let t159 = fma(p.i6yy, -t12 - t13, p.i6xx * (t12 + t13));
+    let t160 = fma(2.0 * t5 * t6 * t8 * t9, t159, fma(t4, t158, t7 * t157));
     let t161 = t3 * t99;
     let t162 = t122 + t161;
-    let t163 = t112 + t3 * t94;
+    let t163 = fma(t3, t94, t112);
     let t164 = t23 - t24;
-    let t165 = t28 + t1 * t164;
+    let t165 = fma(t1, t164, t28);
     let t166 = t17 + t18;
-    let t167 = t29 + t0 * t166;
-    let t168 = p.i6xx * t165 + p.i6yy * t167;
+    let t167 = fma(t0, t166, t29);
+    let t168 = fma(p.i6yy, t167, p.i6xx * t165);
     let t169 = t3 * t37;
     let t170 = p.r3z * t2;
     let t171 = t169 + t170;
-    let t172 = t2 * t37 - p.r3z * t3;
+    let t172 = fma(-p.r3z, t3, t2 * t37);
     let t173 = t3 * t119;
     let t174 = t54 + t132;
-    let t175 = t173 + t2 * t174 - p.a2 * p.m6 * p.r6z * t4;
+    let t175 = fma(-p.a2 * p.m6 * p.r6z, t4, fma(t2, t174, t173));
     let t176 = t2 * t119;
-    let t177 = t68 + p.m6 * p.r6z * (t40 - t39);
-    let t178 = t176 + t3 * t177;
-    let t179 = t0 * t175 + t1 * t178;
+    let t177 = fma(p.m6 * p.r6z, t40 - t39, t68);
+    let t178 = fma(t3, t177, t176);
+    let t179 = fma(t1, t178, t0 * t175);
     let t180 = p.i4yy + p.i5zz + p.i6zz;
     let t181 = -p.i4yy - p.i5zz - p.i6zz;
     let t182 = p.i6yy * t51;
-    let t183 = p.i5yy + t46 + p.m6 * p.r6z * (p.r6z + p.d4 * t6) + t182;
+    let t183 = fma(p.m6 * p.r6z, fma(p.d4, t6, p.r6z), p.i5yy + t46) + t182;
     let t184 = t3 * t183;
-    let t185 = -p.a2 - p.a3 * t2;
-    let t186 = t184 + p.m6 * p.r6z * t6 * t185;
-    let t187 = t2 * t183 + p.a3 * p.m6 * p.r6z * t3 * t6;
-    let t188 = t0 * t186 + t1 * t187;
+    let t185 = fma(-p.a3, t2, -p.a2);
+    let t186 = fma(p.m6 * p.r6z * t6, t185, t184);
+    let t187 = fma(p.a3 * p.m6 * p.r6z * t3, t6, t2 * t183);
+    let t188 = fma(t1, t187, t0 * t186);
     let t189 = -t20 - t21;
     let t190 = t15 - t14;
     let t191 = t1 * t190;
-    let t192 = t0 * t189 + t191;
-    let t193 = p.i6xx * t192 + p.i6yy * t31;
+    let t192 = fma(t0, t189, t191);
+    let t193 = fma(p.i6yy, t31, p.i6xx * t192);
     let t194 = t0 * t190;
     let t195 = t27 + t194;
     let t196 = t3 * t121;
-    let t197 = p.a3 * (2.0 * t74 - 2.0 * t98 + t106);
+    let t197 = p.a3 * (fma(-2.0, t98, 2.0 * t74) + t106);
     let t198 = p.m3 * (t38 + t81);
-    let t199 = t86 + p.m6 * p.r6z * (t36 - p.d4);
-    let t200 = t147 + t5 * t199;
-    let t201 = p.i5yy + t46 + t182 + p.m6 * p.r6z * (p.r6z + t6 * t41);
-    let t202 = -p.a3 - p.a2 * t2;
+    let t199 = fma(p.m6 * p.r6z, t36 - p.d4, t86);
+    let t200 = fma(t5, t199, t147);
+    let t201 = fma(p.m6 * p.r6z, fma(t6, t41, p.r6z), p.i5yy + t46 + t182);
+    let t202 = fma(-p.a2, t2, -p.a3);
     let t203 = t7 * t8 * t9 * t63;
     let t204 = t0 * t125;
-    let t205 = t1 * (2.0 * t3 * (t0 * t110 - t1 * t100) + t0 * t115 - 2.0 * t1 * t124);
+    let t205 = t1
+        * fma(-2.0 * t1, t124, fma(t0, t115, 2.0 * t3 * fma(-t1, t100, t0 * t110)));
     let t206 = t1
-        * (2.0 * t2 * t111
-            + 2.0 * t3 * (t0 * (2.0 * t109 - t126) + t1 * (t2 * t108 - 2.0 * t97))
-            - 2.0 * p.a2 * t1 * t3 * t99 - 2.0 * p.a2 * t0 * t3 * t121);
+        * fma(
+            -2.0 * p.a2 * t0 * t3,
+            t121,
+            fma(
+                -2.0 * p.a2 * t1 * t3,
+                t99,
+                fma(
+                    2.0 * t3,
+                    fma(t1, fma(-2.0, t97, t2 * t108), t0 * fma(2.0, t109, -t126)),
+                    2.0 * t2 * t111,
+                ),
+            ),
+        );
     let t207 = t2 * t128;
-    let t208 = t3 * (t85 - 2.0 * t3 * t127);
+    let t208 = t3 * fma(-2.0 * t3, t127, t85);
     let t209 = t3 * t129;
     let t210 = p.a2 * t3 * t129;
     let t211 = t4 * t64;
-    let t212 = t5 * (t134 - 2.0 * t5 * t6 * t8 * t9 * t63);
+    let t212 = t5 * fma(-2.0 * t5 * t6 * t8 * t9, t63, t134);
     let t213 = p.a3 * p.m6 * p.r6z * t5 * t7;
-    let t214 = t211 + t212 - 2.0 * t213;
+    let t214 = fma(-2.0, t213, t211 + t212);
     let t215 = t140 - t146;
     let t216 = t4 * t103;
-    let t217 = t5 * (t4 * t101 - 2.0 * t135);
+    let t217 = t5 * fma(-2.0, t135, t4 * t101);
     let t218 = p.a2 * p.m6 * p.r6z * t2 * t5 * t7;
     let t219 = t147 - t139;
     let t220 = t1
-        * (2.0 * t3
-            * (t0 * (t2 * t214 + 2.0 * t3 * t7 * t215 - p.a2 * p.m6 * p.r6z * t5 * t7)
-                + t1 * (t3 * (2.0 * t213 + t216 + t217) + 2.0 * t2 * t7 * t215))
-            + t1 * (t211 + t212 - 2.0 * t213 - 2.0 * t218) + 2.0 * t0 * t7 * t219);
-    let t221 = t3 * (t3 * t214 + 2.0 * t2 * t7 * t219);
+        * fma(
+            2.0 * t0 * t7,
+            t219,
+            fma(
+                t1,
+                fma(-2.0, t218, fma(-2.0, t213, t211 + t212)),
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(2.0 * t2 * t7, t215, t3 * (fma(2.0, t213, t216) + t217)),
+                        t0
+                            * fma(
+                                -p.a2 * p.m6 * p.r6z * t5,
+                                t7,
+                                fma(2.0 * t3 * t7, t215, t2 * t214),
+                            ),
+                    ),
+            ),
+        );
+    let t221 = t3 * fma(2.0 * t2 * t7, t219, t3 * t214);
     let t222 = p.m6 * p.r6z * t7 * t44;
     let t223 = t6 * t7 * t53;
-    let t224 = t5 * (2.0 * t5 * t6 * t7 * t53 - 2.0 * t4 * t7 * t8 * t9 * t63);
+    let t224 = t5 * fma(-2.0 * t4 * t7 * t8 * t9, t63, 2.0 * t5 * t6 * t7 * t53);
     let t225 = t6 * t70;
     let t226 = t6 * t7 * t67;
     let t227 = p.d4 * p.m6 * p.r6z * t7;
-    let t228 = t224 + 2.0 * t225 + 2.0 * t226 - 2.0 * t227;
-    let t229 = t6 * t92 - t48 - t4 * t7 * t7 * t67;
-    let t230 = t5 * (2.0 * t5 * t6 * t7 * t67 - 2.0 * t4 * t7 * t8 * t9 * t90);
+    let t228 = fma(-2.0, t227, fma(2.0, t226, fma(2.0, t225, t224)));
+    let t229 = fma(-t4 * t7 * t7, t67, fma(t6, t92, -t48));
+    let t230 = t5 * fma(-2.0 * t4 * t7 * t8 * t9, t90, 2.0 * t5 * t6 * t7 * t67);
     let t231 = p.a2 * p.m6 * p.r6z * t7;
     let t232 = p.m6 * p.r6z * t2 * t4 * t6;
     let t233 = p.a2 * p.m6 * p.r6z * t2 * t4 * t6;
     let t234 = t6 * t119;
     let t235 = t4 * t7 * t7 * t53;
+    let t1_f = fma(-2.0, t227, fma(2.0, t226, fma(2.0, t225, t224)));
     let t236 = t1
-        * (2.0 * t3
-            * (t0 * (t2 * t228 + 2.0 * t3 * t229 + p.a2 * p.m6 * p.r6z * t4 * t6)
-                + t1
-                    * (t3 * (2.0 * t223 + 2.0 * t227 + t230 + 2.0 * t6 * t105)
-                        + 2.0 * t2 * t229 - t231))
-            + t1 * (t224 + 2.0 * t225 + 2.0 * t226 - 2.0 * t227 + 2.0 * t233)
-            + 2.0 * t0 * (t48 + t234 - t235 + p.a2 * p.m6 * p.r6z * t2 * t7));
-    let t237 = t3 * (2.0 * t231 + t3 * t228 + 2.0 * t2 * (t48 + t234 - t235));
+        * fma(
+            2.0 * t0,
+            fma(p.a2 * p.m6 * p.r6z * t2, t7, t48 + t234 - t235),
+            fma(
+                t1,
+                fma(2.0, t233, t1_f),
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(
+                            2.0 * t2,
+                            t229,
+                            t3 * fma(2.0 * t6, t105, fma(2.0, t227, 2.0 * t223) + t230),
+                        ) - t231,
+                        t0
+                            * fma(
+                                p.a2 * p.m6 * p.r6z * t4,
+                                t6,
+                                fma(2.0 * t3, t229, t2 * t228),
+                            ),
+                    ),
+            ),
+        );
+    let t237 = t3 * fma(2.0 * t2, t48 + t234 - t235, fma(t3, t228, 2.0 * t231));
     let t238 = t6 * t133;
     let t239 = p.i6yy * t8 * t9;
     let t240 = p.i6xx * t8 * t9;
-    let t241 = 2.0 * t239 - 2.0 * t240;
+    let t241 = fma(-2.0, t240, 2.0 * t239);
     let t242 = t7 * t7 * t241;
-    let t243 = 4.0 * t240 - 4.0 * t239 + t242;
-    let t244 = 2.0 * t240 - 2.0 * t239;
+    let t243 = fma(-4.0, t239, 4.0 * t240) + t242;
+    let t244 = fma(-2.0, t239, 2.0 * t240);
     let t245 = t7 * t7 * t244;
-    let t246 = 2.0 * t239 - 2.0 * t240
-        + t5
-            * (t5 * t243 - 2.0 * t4 * t6 * t9 * t9 * t63 + 2.0 * t4 * t6 * t8 * t8 * t63)
-        + 2.0 * t245;
-    let t247 = t4 * t6 * t244 - t5 * t9 * t9 * t90 + t5 * t8 * t8 * t90;
+    let t246 = fma(
+        2.0,
+        t245,
+        fma(
+            t5,
+            fma(
+                2.0 * t4 * t6 * t8 * t8,
+                t63,
+                fma(-2.0 * t4 * t6 * t9 * t9, t63, t5 * t243),
+            ),
+            fma(-2.0, t240, 2.0 * t239),
+        ),
+    );
+    let t247 = fma(t5 * t8 * t8, t90, fma(-t5 * t9 * t9, t90, t4 * t6 * t244));
     let t248 = t5
-        * (t5 * (4.0 * t239 - 4.0 * t240 + t245) - 2.0 * t4 * t6 * t9 * t9 * t90
-            + 2.0 * t4 * t6 * t8 * t8 * t90);
-    let t249 = t4 * t6 * t241 - t5 * t9 * t9 * t63 + t5 * t8 * t8 * t63;
+        * fma(
+            2.0 * t4 * t6 * t8 * t8,
+            t90,
+            fma(-2.0 * t4 * t6 * t9 * t9, t90, t5 * (fma(-4.0, t240, 4.0 * t239) + t245)),
+        );
+    let t249 = fma(t5 * t8 * t8, t63, fma(-t5 * t9 * t9, t63, t4 * t6 * t241));
     let t250 = t1
-        * (2.0 * t3
-            * (t0 * (t2 * t246 + 2.0 * t3 * t7 * t247)
-                + t1
-                    * (t3 * (2.0 * t240 - 2.0 * t239 + 2.0 * t242 + t248)
-                        + 2.0 * t2 * t7 * t247)) + t1 * t246 + 2.0 * t0 * t7 * t249);
-    let t251 = t3 * (t3 * t246 + 2.0 * t2 * t7 * t249);
-    let t252 = t1 * (t2 * t143 - t145);
-    let t253 = t0 * (t138 - t3 * t150);
-    let t254 = t4 * t136 + t5 * (2.0 * t102 - t62) - p.d3 * p.m6 * p.r6z * t5 * t7;
-    let t255 = t1 * (t2 * t254 + t3 * t7 * (t117 - t91) - p.a2 * p.m6 * p.r6z * t4 * t7);
+        * fma(
+            2.0 * t0 * t7,
+            t249,
+            fma(
+                t1,
+                t246,
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(
+                            2.0 * t2 * t7,
+                            t247,
+                            t3 * (fma(2.0, t242, fma(-2.0, t239, 2.0 * t240)) + t248),
+                        ),
+                        t0 * fma(2.0 * t3 * t7, t247, t2 * t246),
+                    ),
+            ),
+        );
+    let t251 = t3 * fma(2.0 * t2 * t7, t249, t3 * t246);
+    let t252 = t1 * fma(t2, t143, -t145);
+    let t253 = t0 * fma(-t3, t150, t138);
+    let t254 = fma(
+        -p.d3 * p.m6 * p.r6z * t5,
+        t7,
+        fma(t5, fma(2.0, t102, -t62), t4 * t136),
+    );
+    let t255 = t1
+        * fma(-p.a2 * p.m6 * p.r6z * t4, t7, fma(t3 * t7, t117 - t91, t2 * t254));
     let t256 = t89 - t118;
-    let t257 = t0 * (t3 * t254 + t2 * t7 * t256);
+    let t257 = t0 * fma(t2 * t7, t256, t3 * t254);
     let t258 = p.a3 * p.m6 * p.r6z * t6;
     let t259 = t5 * t7 * t8 * t9 * t90;
-    let t260 = t5 * (2.0 * t4 * t6 * t7 * t53 - t258 - 2.0 * t259) - t203
-        + p.d3 * p.m6 * p.r6z * t4 * t6;
+    let t260 = fma(
+        p.d3 * p.m6 * p.r6z * t4,
+        t6,
+        fma(t5, fma(-2.0, t259, fma(2.0 * t4 * t6 * t7, t53, -t258)), -t203),
+    );
     let t261 = p.d3 * p.m6 * p.r6z * t7;
     let t262 = t1
-        * (t2 * t260 + t3 * (t6 * t141 - t5 * t7 * t7 * t53 - t261)
-            - p.a2 * p.m6 * p.r6z * t5 * t6);
+        * fma(
+            -p.a2 * p.m6 * p.r6z * t5,
+            t6,
+            fma(t3, fma(-t5 * t7 * t7, t53, t6 * t141) - t261, t2 * t260),
+        );
     let t263 = t6 * t148;
     let t264 = t5 * t7 * t7 * t67;
-    let t265 = t0 * (t3 * t260 + t2 * (t261 + t263 - t264));
+    let t265 = t0 * fma(t2, t261 + t263 - t264, t3 * t260);
     let t266 = t5 * t6 * t9 * t9 * t90;
     let t267 = t5 * t6 * t8 * t8 * t90;
-    let t268 = t6 * t8 * t8 * t63 - t6 * t9 * t9 * t63
-        + t5 * (t4 * t243 - 2.0 * t266 + 2.0 * t267);
+    let t268 = fma(
+        t5,
+        fma(2.0, t267, fma(-2.0, t266, t4 * t243)),
+        fma(-t6 * t9 * t9, t63, t6 * t8 * t8 * t63),
+    );
     let t269 = t1
-        * (t2 * t268
-            + t3 * t7 * (t5 * t6 * t241 - t4 * t9 * t9 * t90 + t4 * t8 * t8 * t90));
-    let t270 = t5 * t6 * t244 - t4 * t9 * t9 * t63 + t4 * t8 * t8 * t63;
+        * fma(
+            t3 * t7,
+            fma(t4 * t8 * t8, t90, fma(-t4 * t9 * t9, t90, t5 * t6 * t241)),
+            t2 * t268,
+        );
+    let t270 = fma(t4 * t8 * t8, t63, fma(-t4 * t9 * t9, t63, t5 * t6 * t244));
     let t271 = t7 * t270;
-    let t272 = t0 * (t3 * t268 + t2 * t7 * t270);
-    let t273 = t4 * (t0 * t2 * t60 - t1 * t3 * t60);
-    let t274 = t5 * t6 * t8 * t9 * (p.i6xx * (t10 - t11) + p.i6yy * (t11 - t10));
-    let t275 = t5 * (t7 * (t0 * t156 - t1 * t154) + t273 + 2.0 * t274);
-    let t276 = p.d3 * (t0 * t163 - t1 * t162);
+    let t272 = t0 * fma(t2 * t7, t270, t3 * t268);
+    let t273 = t4 * fma(-t1 * t3, t60, t0 * t2 * t60);
+    let t274 = t5 * t6 * t8 * t9 * fma(p.i6yy, t11 - t10, p.i6xx * (t10 - t11));
+    let t275 = t5 * fma(2.0, t274, fma(t7, fma(-t1, t154, t0 * t156), t273));
+    let t276 = p.d3 * fma(-t1, t162, t0 * t163);
     let t277 = t0 * t164;
     let t278 = t1 * t166;
-    let t279 = t8 * t9 * (p.i6xx * (t277 - t32) + p.i6yy * (t33 - t278));
+    let t279 = t8 * t9 * fma(p.i6yy, t33 - t278, p.i6xx * (t277 - t32));
     let t280 = t0 * t172;
-    let t281 = p.m3 * p.r3y * (t280 - t1 * t171);
-    let t282 = t8 * t9 * (p.i6xx * (t277 + t278) + p.i6yy * t34);
+    let t281 = p.m3 * p.r3y * fma(-t1, t171, t280);
+    let t282 = t8 * t9 * fma(p.i6yy, t34, p.i6xx * (t277 + t278));
     let t283 = t4 * t160;
     let t284 = t5
-        * (t7 * (-t0 * t3 * t5 * t7 * t53 - t1 * t2 * t5 * t7 * t53) - t5 * t158
-            + 2.0 * t4 * t6 * t8 * t9 * t159);
+        * fma(
+            2.0 * t4 * t6 * t8 * t9,
+            t159,
+            fma(-t5, t158, t7 * fma(-t1 * t2 * t5 * t7, t53, -t0 * t3 * t5 * t7 * t53)),
+        );
     let t285 = p.d3
-        * (-p.m6 * p.r6z * t0 * t3 * t5 * t7 - p.m6 * p.r6z * t1 * t2 * t5 * t7);
+        * fma(-p.m6 * p.r6z * t1 * t2 * t5, t7, -p.m6 * p.r6z * t0 * t3 * t5 * t7);
     let t286 = t0 * t2 * t5 * t7;
     let t287 = t1 * t3 * t5 * t7;
-    let t288 = t8 * t9 * (p.i6xx * (t286 - t287) + p.i6yy * (t287 - t286));
+    let t288 = t8 * t9 * fma(p.i6yy, t287 - t286, p.i6xx * (t286 - t287));
     let t289 = t5
-        * (t6 * t157
-            + t7
-                * (t0 * (t3 * t4 * t6 * t53 - t2 * t7 * t67)
-                    + t1 * (t2 * t4 * t6 * t53 - t3 * t7 * t53))
-            - 2.0 * t5 * t7 * t8 * t9 * t159);
+        * fma(
+            -2.0 * t5 * t7 * t8 * t9,
+            t159,
+            fma(
+                t7,
+                fma(
+                    t1,
+                    fma(-t3 * t7, t53, t2 * t4 * t6 * t53),
+                    t0 * fma(-t2 * t7, t67, t3 * t4 * t6 * t53),
+                ),
+                t6 * t157,
+            ),
+        );
     let t290 = p.m6 * p.r6z * t3 * t7;
     let t291 = p.d3
-        * (t0 * (p.m6 * p.r6z * t2 * t7 + p.m6 * p.r6z * t3 * t4 * t6)
-            + t1 * (t232 - t290));
+        * fma(
+            t1,
+            t232 - t290,
+            t0 * fma(p.m6 * p.r6z * t3 * t4, t6, p.m6 * p.r6z * t2 * t7),
+        );
     let t292 = t1 * t189;
-    let t293 = 4.0 * t240 - 4.0 * t239;
+    let t293 = fma(-4.0, t239, 4.0 * t240);
     let t294 = t5
-        * (t7
-            * (t0 * (t2 * t6 * t244 + t3 * t4 * t7 * t241)
-                + t1 * (t2 * t4 * t7 * t241 + t3 * t6 * t241))
-            + t4 * (t0 * t3 * t293 + t1 * t2 * t293) - 2.0 * t5 * t6 * t9 * t9 * t159
-            + 2.0 * t5 * t6 * t8 * t8 * t159);
+        * fma(
+            2.0 * t5 * t6 * t8 * t8,
+            t159,
+            fma(
+                -2.0 * t5 * t6 * t9 * t9,
+                t159,
+                fma(
+                    t4,
+                    fma(t1 * t2, t293, t0 * t3 * t293),
+                    t7
+                        * fma(
+                            t1,
+                            fma(t3 * t6, t241, t2 * t4 * t7 * t241),
+                            t0 * fma(t3 * t4 * t7, t241, t2 * t6 * t244),
+                        ),
+                ),
+            ),
+        );
     let t295 = t9 * t9 * t168;
     let t296 = t8 * t8 * t168;
-    let t297 = t7 * (t0 * t178 - t1 * t175);
+    let t297 = t7 * fma(-t1, t175, t0 * t178);
     let t298 = t1 * t2 * t180;
     let t299 = t0 * t3 * t181;
-    let t300 = t7 * (t0 * (t176 - t3 * t174) + t1 * (t2 * t177 - t173));
+    let t300 = t7 * fma(t1, fma(t2, t177, -t173), t0 * fma(-t3, t174, t176));
     let t301 = t0 * t3 * t180;
     let t302 = t1 * t2 * t181;
     let t303 = t6 * t179;
     let t304 = t7
-        * (t0 * (t2 * t6 * t53 - t3 * t4 * t7 * t53)
-            + t1 * (t3 * t6 * t67 - t2 * t4 * t7 * t53));
+        * fma(
+            t1,
+            fma(-t2 * t4 * t7, t53, t3 * t6 * t67),
+            t0 * fma(-t3 * t4 * t7, t53, t2 * t6 * t53),
+        );
     let t305 = t7
-        * (t0 * (t3 * t249 + t2 * t7 * t241) + t1 * (t2 * t249 + t3 * t7 * t244));
+        * fma(t1, fma(t3 * t7, t244, t2 * t249), t0 * fma(t2 * t7, t241, t3 * t249));
     let t306 = t0 * t187;
-    let t307 = t5 * (t306 - t1 * t186);
-    let t308 = t8 * t9 * (p.i6xx * (t194 - t292) + p.i6yy * (t26 - t27));
+    let t307 = t5 * fma(-t1, t186, t306);
+    let t308 = t8 * t9 * fma(p.i6yy, t26 - t27, p.i6xx * (t194 - t292));
     let t309 = p.d3 * p.m6 * p.r6z * (t30 - t191);
-    let t310 = t5 * (t306 + t1 * (p.a3 * p.m6 * p.r6z * t2 * t6 - t184));
+    let t310 = t5 * fma(t1, fma(p.a3 * p.m6 * p.r6z * t2, t6, -t184), t306);
     let t311 = p.d3 * p.m6 * p.r6z * t31;
     let t312 = t4 * t188;
     let t313 = t0 * t3 * t5 * t6;
     let t314 = t1 * t2 * t5 * t6;
-    let t315 = t8 * t9 * (p.i6xx * (t313 + t314) + p.i6yy * (-t313 - t314));
-    let t316 = p.d3 * p.m6 * p.r6z * (t0 * t2 * t5 * t6 - t1 * t3 * t5 * t6);
-    let t317 = t5 * (t0 * t3 * t244 + t1 * t2 * t244);
+    let t315 = t8 * t9 * fma(p.i6yy, -t313 - t314, p.i6xx * (t313 + t314));
+    let t316 = p.d3 * p.m6 * p.r6z * fma(-t1 * t3 * t5, t6, t0 * t2 * t5 * t6);
+    let t317 = t5 * fma(t1 * t2, t244, t0 * t3 * t244);
     let t318 = t9 * t9 * t193;
     let t319 = t8 * t8 * t193;
     let t320 = p.i6zz * (t28 - t29);
     let t321 = p.i6zz * t165;
-    let t322 = p.i6zz * (t1 * t2 * t5 * t7 + t0 * t3 * t5 * t7);
+    let t322 = p.i6zz * fma(t0 * t3 * t5, t7, t1 * t2 * t5 * t7);
     let t323 = p.i6zz * t192;
-    let t324 = 2.0 * t122 - 2.0 * t209;
-    let t325 = p.a2 * (2.0 * t290 - 2.0 * t232);
+    let t324 = fma(-2.0, t209, 2.0 * t122);
+    let t325 = p.a2 * fma(-2.0, t232, 2.0 * t290);
     let t326 = p.a3 * p.m6 * p.r6z * t4 * t6;
     let t327 = p.a2 * (t290 - t232);
     let t328 = t6 * t200;
@@ -2117,285 +3308,549 @@ pub fn state_matrices(
     let t335 = t7 * t9 * t9 * t63;
     let t336 = t7 * t8 * t8 * t63;
     let t337 = p.i6zz * t7;
-    let t338 = 0.5 * t204 + 0.5 * t205;
-    let t339 = 0.5 * t206 + 0.5 * t207 + 0.5 * t208 - t210;
-    let t340 = t218 + 0.5 * t220 + 0.5 * t221 + t222;
-    let t341 = 0.5 * t223 - t233 + 0.5 * t236 + 0.5 * t237 + 0.5 * t238;
-    let t342 = 0.5 * t242 + 0.5 * t250 + 0.5 * t251;
-    let t343 = 0.5 * t252 + 0.5 * t253 + 0.5 * t275 + 0.5 * t276 + 0.5 * t279
-        + 0.5 * t281;
-    let t344 = 0.5 * t255 + 0.5 * t257 + 0.5 * t297 - 0.5 * t298 + 0.5 * t299;
-    let t345 = 0.5 * t262 + 0.5 * t265 + 0.5 * t307 + 0.5 * t308 + 0.5 * t309;
-    let t346 = 0.5 * t269 + 0.5 * t272 + 0.5 * t320;
-    let t347 = 0.5 * t283 + 0.5 * t284 + 0.5 * t285 + 0.5 * t288 + 0.5 * t300
-        - 0.5 * t301 + 0.5 * t302;
-    let t348 = 0.5 * t289 + 0.5 * t291
-        + t8 * t9 * (p.i6xx * t195 + p.i6yy * (t26 + t292)) + 0.5 * t310 + 0.5 * t311;
-    let t349 = 0.5 * t294 - 0.5 * t295 + 0.5 * t296 + 0.5 * t321;
-    let t350 = 0.5 * t303 + 0.5 * t304 + 0.5 * t312 + 0.5 * t315 + 0.5 * t316;
-    let t351 = 0.5 * t305 + 0.5 * t322;
-    let t352 = 0.5 * t317 - 0.5 * t318 + 0.5 * t319 + 0.5 * t323;
-    let t353 = 0.5 * t252 + 0.5 * t253 - 0.5 * t275 - 0.5 * t276 - 0.5 * t279
-        - 0.5 * t281;
-    let t354 = 0.5 * t255 + 0.5 * t257 - 0.5 * t297 + 0.5 * t298 - 0.5 * t299;
-    let t355 = 0.5 * t262 + 0.5 * t265 - 0.5 * t307 - 0.5 * t308 - 0.5 * t309;
-    let t356 = 0.5 * t269 + 0.5 * t272 - 0.5 * t320;
-    let t357 = t213 + 0.5 * t216 + 0.5 * t217 + t218;
+    let t338 = fma(0.5, t205, 0.5 * t204);
+    let t339 = fma(0.5, t208, fma(0.5, t207, 0.5 * t206)) - t210;
+    let t340 = fma(0.5, t221, fma(0.5, t220, t218)) + t222;
+    let t2_f = fma(0.5, t237, fma(0.5, t236, fma(0.5, t223, -t233)));
+    let t341 = fma(0.5, t238, t2_f);
+    let t342 = fma(0.5, t251, fma(0.5, t250, 0.5 * t242));
+    let t3_f = fma(0.5, t276, fma(0.5, t275, fma(0.5, t253, 0.5 * t252)));
+    let t343 = fma(0.5, t281, fma(0.5, t279, t3_f));
+    let t4_f = fma(-0.5, t298, fma(0.5, t297, fma(0.5, t257, 0.5 * t255)));
+    let t344 = fma(0.5, t299, t4_f);
+    let t5_f = fma(0.5, t308, fma(0.5, t307, fma(0.5, t265, 0.5 * t262)));
+    let t345 = fma(0.5, t309, t5_f);
+    let t346 = fma(0.5, t320, fma(0.5, t272, 0.5 * t269));
+    let t6_f = fma(0.5, t288, fma(0.5, t285, fma(0.5, t284, 0.5 * t283)));
+    let t347 = fma(0.5, t302, fma(-0.5, t301, fma(0.5, t300, t6_f)));
+    let t7_f = fma(
+        0.5,
+        t310,
+        fma(t8 * t9, fma(p.i6yy, t26 + t292, p.i6xx * t195), fma(0.5, t291, 0.5 * t289)),
+    );
+    let t348 = fma(0.5, t311, t7_f);
+    let t349 = fma(0.5, t321, fma(0.5, t296, fma(-0.5, t295, 0.5 * t294)));
+    let t8_f = fma(0.5, t315, fma(0.5, t312, fma(0.5, t304, 0.5 * t303)));
+    let t350 = fma(0.5, t316, t8_f);
+    let t351 = fma(0.5, t322, 0.5 * t305);
+    let t352 = fma(0.5, t323, fma(0.5, t319, fma(-0.5, t318, 0.5 * t317)));
+    let t9_f = fma(-0.5, t276, fma(-0.5, t275, fma(0.5, t253, 0.5 * t252)));
+    let t353 = fma(-0.5, t281, fma(-0.5, t279, t9_f));
+    let t10_f = fma(0.5, t298, fma(-0.5, t297, fma(0.5, t257, 0.5 * t255)));
+    let t354 = fma(-0.5, t299, t10_f);
+    let t11_f = fma(-0.5, t308, fma(-0.5, t307, fma(0.5, t265, 0.5 * t262)));
+    let t355 = fma(-0.5, t309, t11_f);
+    let t356 = fma(-0.5, t320, fma(0.5, t272, 0.5 * t269));
+    let t357 = fma(0.5, t217, fma(0.5, t216, t213)) + t218;
     let t358 = dq4 * t357;
-    let t359 = 0.5 * t230 - t227 + 0.5 * t325 - t326;
-    let t360 = t240 - t239 + 0.5 * t248;
+    let t359 = fma(0.5, t325, fma(0.5, t230, -t227)) - t326;
+    let t360 = fma(0.5, t248, t240 - t239);
     let t361 = dq6 * t360;
     let t362 = dq2 * p.a2 * t324;
-    let t363 = 0.5 * t230 - t227 - 0.5 * t233 - t326 + 0.5 * t327 + 0.5 * t329;
-    let t364 = 0.5 * t102 - 0.5 * t264 + 0.5 * t328 - 0.5 * t330;
-    let t365 = 0.5 * t271 + 0.5 * t332;
+    let t12_f = fma(0.5, t327, fma(-0.5, t233, fma(0.5, t230, -t227)) - t326);
+    let t363 = fma(0.5, t329, t12_f);
+    let t364 = fma(-0.5, t330, fma(0.5, t328, fma(-0.5, t264, 0.5 * t102)));
+    let t365 = fma(0.5, t332, 0.5 * t271);
     let t366 = dq6 * t365;
-    let t367 = 0.5 * t267 - 0.5 * t266 + 0.5 * t331 + 0.5 * t333;
+    let t367 = fma(0.5, t333, fma(0.5, t331, fma(-0.5, t266, 0.5 * t267)));
     let t368 = dq6 * t367;
     let t369 = dq2 * t360;
     let t370 = dq3 * t360;
     let t371 = dq4 * t365;
     let t372 = dq5 * t367;
-    let t373 = 0.5 * t275 - 0.5 * t252 - 0.5 * t253 + 0.5 * t276 + 0.5 * t279
-        + 0.5 * t281;
-    let t374 = 0.5 * t283 + 0.5 * t284 + 0.5 * t285 + 0.5 * t288 - 0.5 * t300
-        + 0.5 * t301 - 0.5 * t302;
-    let t375 = 0.5 * t289 + 0.5 * t291 - 0.5 * t310 - 0.5 * t311;
-    let t376 = 0.5 * t294 - 0.5 * t295 + 0.5 * t296 - 0.5 * t321;
-    let t377 = t213 + 0.5 * t216 + 0.5 * t217;
+    let t13_f = fma(0.5, t276, fma(-0.5, t253, fma(-0.5, t252, 0.5 * t275)));
+    let t373 = fma(0.5, t281, fma(0.5, t279, t13_f));
+    let t14_f = fma(0.5, t288, fma(0.5, t285, fma(0.5, t284, 0.5 * t283)));
+    let t374 = fma(-0.5, t302, fma(0.5, t301, fma(-0.5, t300, t14_f)));
+    let t375 = fma(-0.5, t311, fma(-0.5, t310, fma(0.5, t291, 0.5 * t289)));
+    let t376 = fma(-0.5, t321, fma(0.5, t296, fma(-0.5, t295, 0.5 * t294)));
+    let t377 = fma(0.5, t217, fma(0.5, t216, t213));
     let t378 = dq4 * t377;
-    let t379 = 0.5 * t230 - t227 + 0.5 * t233 - t326 + 0.5 * t327 - 0.5 * t329;
-    let t380 = 0.5 * t230 - t227 - t326;
-    let t381 = 0.5 * t102 + 0.5 * t263 - 0.5 * t264 - 0.5 * t334;
-    let t382 = 0.5 * t297 - 0.5 * t255 - 0.5 * t257 - 0.5 * t298 + 0.5 * t299;
-    let t383 = 0.5 * t300 - 0.5 * t283 - 0.5 * t284 - 0.5 * t285 - 0.5 * t288
-        - 0.5 * t301 + 0.5 * t302;
-    let t384 = 0.5 * t303 + 0.5 * t304 - 0.5 * t312 - 0.5 * t315 - 0.5 * t316;
-    let t385 = 0.5 * t305 - 0.5 * t322;
-    let t386 = -t213 - 0.5 * t216 - 0.5 * t217;
+    let t15_f = fma(0.5, t327, fma(0.5, t233, fma(0.5, t230, -t227)) - t326);
+    let t379 = fma(-0.5, t329, t15_f);
+    let t380 = fma(0.5, t230, -t227) - t326;
+    let t381 = fma(-0.5, t334, fma(-0.5, t264, fma(0.5, t263, 0.5 * t102)));
+    let t16_f = fma(-0.5, t298, fma(-0.5, t257, fma(-0.5, t255, 0.5 * t297)));
+    let t382 = fma(0.5, t299, t16_f);
+    let t17_f = fma(-0.5, t285, fma(-0.5, t284, fma(-0.5, t283, 0.5 * t300)));
+    let t383 = fma(0.5, t302, fma(-0.5, t301, fma(-0.5, t288, t17_f)));
+    let t18_f = fma(-0.5, t315, fma(-0.5, t312, fma(0.5, t304, 0.5 * t303)));
+    let t384 = fma(-0.5, t316, t18_f);
+    let t385 = fma(-0.5, t322, 0.5 * t305);
+    let t386 = fma(-0.5, t217, fma(-0.5, t216, -t213));
     let t387 = dq3 * t386;
-    let t388 = 0.5 * t328 - 0.5 * t102 - 0.5 * t264 + 0.5 * t330;
-    let t389 = 0.5 * t271 - 0.5 * t332;
+    let t388 = fma(0.5, t330, fma(-0.5, t264, fma(-0.5, t102, 0.5 * t328)));
+    let t389 = fma(-0.5, t332, 0.5 * t271);
     let t390 = dq6 * t389;
-    let t391 = 0.5 * t263 - 0.5 * t102 - 0.5 * t264 + 0.5 * t334;
+    let t391 = fma(0.5, t334, fma(-0.5, t264, fma(-0.5, t102, 0.5 * t263)));
     let t392 = dq4 * t6 * t7 * t53;
-    let t393 = 0.5 * t336 - 0.5 * t335 - 0.5 * t337;
+    let t393 = fma(-0.5, t337, fma(-0.5, t335, 0.5 * t336));
     let t394 = dq4 * t7 * t7 * t241;
-    let t395 = 0.5 * t307 - 0.5 * t262 - 0.5 * t265 + 0.5 * t308 + 0.5 * t309;
-    let t396 = 0.5 * t310 - 0.5 * t289 - 0.5 * t291 + 0.5 * t311;
-    let t397 = 0.5 * t312 - 0.5 * t303 - 0.5 * t304 + 0.5 * t315 + 0.5 * t316;
-    let t398 = 0.5 * t317 - 0.5 * t318 + 0.5 * t319 - 0.5 * t323;
-    let t399 = t227 - 0.5 * t230 - 0.5 * t233 + t326 - 0.5 * t327 + 0.5 * t329;
-    let t400 = 0.5 * t102 + 0.5 * t264 - 0.5 * t328 - 0.5 * t330;
-    let t401 = 0.5 * t267 - 0.5 * t266 + 0.5 * t331 - 0.5 * t333;
+    let t19_f = fma(0.5, t308, fma(-0.5, t265, fma(-0.5, t262, 0.5 * t307)));
+    let t395 = fma(0.5, t309, t19_f);
+    let t396 = fma(0.5, t311, fma(-0.5, t291, fma(-0.5, t289, 0.5 * t310)));
+    let t20_f = fma(0.5, t315, fma(-0.5, t304, fma(-0.5, t303, 0.5 * t312)));
+    let t397 = fma(0.5, t316, t20_f);
+    let t398 = fma(-0.5, t323, fma(0.5, t319, fma(-0.5, t318, 0.5 * t317)));
+    let t21_f = fma(-0.5, t327, fma(-0.5, t233, fma(-0.5, t230, t227)) + t326);
+    let t399 = fma(0.5, t329, t21_f);
+    let t400 = fma(-0.5, t330, fma(-0.5, t328, fma(0.5, t264, 0.5 * t102)));
+    let t401 = fma(-0.5, t333, fma(0.5, t331, fma(-0.5, t266, 0.5 * t267)));
     let t402 = dq6 * t401;
-    let t403 = 0.5 * t102 - 0.5 * t263 + 0.5 * t264 - 0.5 * t334;
-    let t404 = 0.5 * t336 - 0.5 * t335 + 0.5 * t337;
+    let t403 = fma(-0.5, t334, fma(0.5, t264, fma(-0.5, t263, 0.5 * t102)));
+    let t404 = fma(0.5, t337, fma(-0.5, t335, 0.5 * t336));
     let t405 = t240 - t239;
-    let t406 = 0.5 * t320 - 0.5 * t269 - 0.5 * t272;
-    let t407 = 0.5 * t295 - 0.5 * t294 - 0.5 * t296 + 0.5 * t321;
-    let t408 = 0.5 * t322 - 0.5 * t305;
-    let t409 = 0.5 * t318 - 0.5 * t317 - 0.5 * t319 + 0.5 * t323;
-    let t410 = t239 - t240 - 0.5 * t248;
+    let t406 = fma(-0.5, t272, fma(-0.5, t269, 0.5 * t320));
+    let t407 = fma(0.5, t321, fma(-0.5, t296, fma(-0.5, t294, 0.5 * t295)));
+    let t408 = fma(-0.5, t305, 0.5 * t322);
+    let t409 = fma(0.5, t323, fma(-0.5, t319, fma(-0.5, t317, 0.5 * t318)));
+    let t410 = fma(-0.5, t248, t239 - t240);
     let t411 = dq2 * t410;
     let t412 = dq3 * t410;
-    let t413 = 0.5 * t332 - 0.5 * t271;
+    let t413 = fma(-0.5, t271, 0.5 * t332);
     let t414 = dq4 * t413;
-    let t415 = 0.5 * t266 - 0.5 * t267 - 0.5 * t331 + 0.5 * t333;
+    let t415 = fma(0.5, t333, fma(-0.5, t331, fma(-0.5, t267, 0.5 * t266)));
     let t416 = dq5 * t415;
-    let t417 = 0.5 * t335 - 0.5 * t336 - 0.5 * t337;
-    let t418 = p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz + t1 * t125
-        + t3 * t128 + p.a2 * (2.0 * t113 + 2.0 * t130 + t131) + t7 * t133
-        + p.m3
-            * (t81 + p.a3 * (p.a3 + 2.0 * p.r3x) + p.d3 * (p.d3 - 2.0 * p.r3y)
-                + p.r3y * p.r3y) + p.a3 * p.a3 * t76 + p.d3 * p.d3 * t76
-        + p.m2 * (t114 + p.r2z * p.r2z);
+    let t417 = fma(-0.5, t337, fma(-0.5, t336, 0.5 * t335));
+    let t22_f = fma(
+        p.a2,
+        fma(2.0, t130, 2.0 * t113) + t131,
+        fma(t3, t128, fma(t1, t125, p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz)),
+    );
+    let t23_f = fma(
+        p.a3 * p.a3,
+        t76,
+        fma(
+            p.m3,
+            fma(
+                p.r3y,
+                p.r3y,
+                fma(p.d3, fma(-2.0, p.r3y, p.d3), fma(p.a3, fma(2.0, p.r3x, p.a3), t81)),
+            ),
+            fma(t7, t133, t22_f),
+        ),
+    );
+    let t418 = fma(p.m2, fma(p.r2z, p.r2z, t114), fma(p.d3 * p.d3, t76, t23_f));
     let t419 = 1.0 / t418;
-    let t420 = (t1 * t144 + t0 * t151) * t419;
-    let t421 = (t5 * t160 + p.d3 * (t0 * t162 + t1 * t163) + t8 * t9 * t168
-        + p.m3 * p.r3y * (t0 * t171 + t1 * t172)) * t419;
-    let t422 = (t7 * t179 + t0 * t2 * t180 + t1 * t3 * t181) * t419;
-    let t423 = (t5 * t188 + t8 * t9 * t193 + p.d3 * p.m6 * p.r6z * t195) * t419;
+    let t420 = fma(t0, t151, t1 * t144) * t419;
+    let t421 = fma(
+        p.m3 * p.r3y,
+        fma(t1, t172, t0 * t171),
+        fma(t8 * t9, t168, fma(p.d3, fma(t1, t163, t0 * t162), t5 * t160)),
+    ) * t419;
+    let t422 = fma(t1 * t3, t181, fma(t0 * t2, t180, t7 * t179)) * t419;
+    let t423 = fma(p.d3 * p.m6 * p.r6z, t195, fma(t8 * t9, t193, t5 * t188)) * t419;
     let t424 = p.i6zz * t34 * t419;
-    let t425 = p.i2zz + p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182
-        + p.a2 * (2.0 * t113 + 2.0 * t130 + t131 + 2.0 * t196) + t197
-        + p.m2 * (t35 + t114) + t198 - t418 * t420 * t420;
+    let t425 = fma(
+        -t418 * t420,
+        t420,
+        fma(
+            p.m2,
+            t35 + t114,
+            fma(
+                p.a2,
+                fma(2.0, t196, fma(2.0, t130, 2.0 * t113) + t131),
+                p.i2zz + p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182,
+            ) + t197,
+        ) + t198,
+    );
     let t426 = 1.0 / t425;
     let t427 = t426
-        * (p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182 + t197 + t198
-            + p.a2 * (t130 + t196) - t418 * t420 * t421);
-    let t428 = t426 * (t7 * t200 - t418 * t420 * t422);
-    let t429 = t426 * (t135 + t4 * t201 + p.m6 * p.r6z * t7 * t202 - t418 * t420 * t423);
-    let t430 = t426 * (t45 - t418 * t420 * t424);
-    let t431 = p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182 + t197
-        + t198 - t418 * t421 * t421 - t425 * t427 * t427;
+        * fma(
+            -t418 * t420,
+            t421,
+            fma(
+                p.a2,
+                t130 + t196,
+                p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182 + t197
+                    + t198,
+            ),
+        );
+    let t428 = t426 * fma(-t418 * t420, t422, t7 * t200);
+    let t429 = t426
+        * fma(-t418 * t420, t423, fma(p.m6 * p.r6z * t7, t202, fma(t4, t201, t135)));
+    let t430 = t426 * fma(-t418 * t420, t424, t45);
+    let t431 = fma(
+        -t425 * t427,
+        t427,
+        fma(
+            -t418 * t421,
+            t421,
+            p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182 + t197 + t198,
+        ),
+    );
     let t432 = 1.0 / t431;
-    let t433 = t432 * (t149 - t418 * t421 * t422 - t425 * t427 * t428);
-    let t434 = t432 * (t135 - t48 + t4 * t183 - t418 * t421 * t423 - t425 * t427 * t429);
-    let t435 = t432 * (t45 - t418 * t421 * t424 - t425 * t427 * t430);
-    let t436 = p.i4yy + p.i5zz + p.i6zz + t55 - t418 * t422 * t422 - t425 * t428 * t428
-        - t431 * t433 * t433;
+    let t433 = t432 * fma(-t425 * t427, t428, fma(-t418 * t421, t422, t149));
+    let t434 = t432
+        * fma(-t425 * t427, t429, fma(-t418 * t421, t423, fma(t4, t183, t135 - t48)));
+    let t435 = t432 * fma(-t425 * t427, t430, fma(-t418 * t421, t424, t45));
+    let t436 = fma(
+        -t431 * t433,
+        t433,
+        fma(-t425 * t428, t428, fma(-t418 * t422, t422, p.i4yy + p.i5zz + p.i6zz + t55)),
+    );
     let t437 = 1.0 / t436;
     let t438 = t437
-        * (t203 - t418 * t422 * t423 - t425 * t428 * t429 - t431 * t433 * t434);
+        * fma(
+            -t431 * t433,
+            t434,
+            fma(-t425 * t428, t429, fma(-t418 * t422, t423, t203)),
+        );
     let t439 = t437
-        * (p.i6zz * t6 - t418 * t422 * t424 - t425 * t428 * t430 - t431 * t433 * t435);
-    let t440 = p.i5yy + t46 + t49 + t182 - t418 * t423 * t423 - t425 * t429 * t429
-        - t431 * t434 * t434 - t436 * t438 * t438;
+        * fma(
+            -t431 * t433,
+            t435,
+            fma(-t425 * t428, t430, fma(-t418 * t422, t424, p.i6zz * t6)),
+        );
+    let t24_f = fma(
+        -t431 * t434,
+        t434,
+        fma(-t425 * t429, t429, fma(-t418 * t423, t423, p.i5yy + t46 + t49 + t182)),
+    );
+    let t440 = fma(-t436 * t438, t438, t24_f);
     let t441 = 1.0 / t440;
     let t442 = t441
-        * (-t418 * t423 * t424 - t425 * t429 * t430 - t431 * t434 * t435
-            - t436 * t438 * t439);
-    let t443 = 1.0
-        / (p.i6zz - t418 * t424 * t424 - t425 * t430 * t430 - t431 * t435 * t435
-            - t436 * t439 * t439 - t440 * t442 * t442);
+        * fma(
+            -t436 * t438,
+            t439,
+            fma(-t431 * t434, t435, fma(-t425 * t429, t430, -t418 * t423 * t424)),
+        );
+    let t25_f = fma(
+        -t431 * t435,
+        t435,
+        fma(-t425 * t430, t430, fma(-t418 * t424, t424, p.i6zz)),
+    );
+    let t443 = 1.0 / fma(-t440 * t442, t442, fma(-t436 * t439, t439, t25_f));
     let t444 = -t420;
-    let t445 = -t421 - t427 * t444;
+    let t445 = fma(-t427, t444, -t421);
     let t446 = -t427;
-    let t447 = -t422 - t428 * t444 - t433 * t445;
-    let t448 = -t428 - t433 * t446;
+    let t447 = fma(-t433, t445, fma(-t428, t444, -t422));
+    let t448 = fma(-t433, t446, -t428);
     let t449 = -t433;
-    let t450 = -t423 - t429 * t444 - t434 * t445 - t438 * t447;
-    let t451 = -t429 - t434 * t446 - t438 * t448;
-    let t452 = -t434 - t438 * t449;
+    let t450 = fma(-t438, t447, fma(-t434, t445, fma(-t429, t444, -t423)));
+    let t451 = fma(-t438, t448, fma(-t434, t446, -t429));
+    let t452 = fma(-t438, t449, -t434);
     let t453 = -t438;
-    let t454 = -t424 - t430 * t444 - t435 * t445 - t439 * t447 - t442 * t450;
-    let t455 = -t430 - t435 * t446 - t439 * t448 - t442 * t451;
-    let t456 = -t435 - t439 * t449 - t442 * t452;
-    let t457 = -t439 - t442 * t453;
+    let t26_f = fma(-t439, t447, fma(-t435, t445, fma(-t430, t444, -t424)));
+    let t454 = fma(-t442, t450, t26_f);
+    let t455 = fma(-t442, t451, fma(-t439, t448, fma(-t435, t446, -t430)));
+    let t456 = fma(-t442, t452, fma(-t439, t449, -t435));
+    let t457 = fma(-t442, t453, -t439);
     let t458 = -t442;
-    let t459 = t426 * t444 + t432 * t445 * t446 + t437 * t447 * t448 + t441 * t450 * t451
-        + t443 * t454 * t455;
-    let t460 = t432 * t445 + t437 * t447 * t449 + t441 * t450 * t452
-        + t443 * t454 * t456;
-    let t461 = t437 * t447 + t441 * t450 * t453 + t443 * t454 * t457;
-    let t462 = t441 * t450 + t443 * t454 * t458;
+    let t27_f = fma(
+        t441 * t450,
+        t451,
+        fma(t437 * t447, t448, fma(t432 * t445, t446, t426 * t444)),
+    );
+    let t459 = fma(t443 * t454, t455, t27_f);
+    let t460 = fma(
+        t443 * t454,
+        t456,
+        fma(t441 * t450, t452, fma(t437 * t447, t449, t432 * t445)),
+    );
+    let t461 = fma(t443 * t454, t457, fma(t441 * t450, t453, t437 * t447));
+    let t462 = fma(t443 * t454, t458, t441 * t450);
     let t463 = t443 * t454;
-    let t464 = t432 * t446 + t437 * t448 * t449 + t441 * t451 * t452
-        + t443 * t455 * t456;
-    let t465 = t437 * t448 + t441 * t451 * t453 + t443 * t455 * t457;
-    let t466 = t441 * t451 + t443 * t455 * t458;
+    let t464 = fma(
+        t443 * t455,
+        t456,
+        fma(t441 * t451, t452, fma(t437 * t448, t449, t432 * t446)),
+    );
+    let t465 = fma(t443 * t455, t457, fma(t441 * t451, t453, t437 * t448));
+    let t466 = fma(t443 * t455, t458, t441 * t451);
     let t467 = t443 * t455;
-    let t468 = t437 * t449 + t441 * t452 * t453 + t443 * t456 * t457;
-    let t469 = t441 * t452 + t443 * t456 * t458;
+    let t468 = fma(t443 * t456, t457, fma(t441 * t452, t453, t437 * t449));
+    let t469 = fma(t443 * t456, t458, t441 * t452);
     let t470 = t443 * t456;
-    let t471 = t441 * t453 + t443 * t457 * t458;
+    let t471 = fma(t443 * t457, t458, t441 * t453);
     let t472 = t443 * t457;
     let t473 = t443 * t458;
-    let t474 = dq2 * t338 + dq3 * t339 + dq4 * t340 + dq5 * t341 + dq6 * t342;
-    let t475 = dq1 * (-0.5 * t204 - 0.5 * t205) + dq3 * t353 + dq4 * t354 + dq5 * t355
-        + dq6 * t356 - t420 * t474;
-    let t476 = dq1 * (t210 - 0.5 * t206 - 0.5 * t207 - 0.5 * t208) + dq2 * t373
-        + dq4 * t374 + dq5 * t375 + dq6 * t376 - t421 * t474 - t427 * t475;
-    let t477 = dq1 * (-t218 - 0.5 * t220 - 0.5 * t221 - t222) + dq2 * t382 + dq3 * t383
-        + dq5 * t384 + dq6 * t385 - t422 * t474 - t428 * t475 - t433 * t476;
-    let t478 = dq1 * (t233 - 0.5 * t223 - 0.5 * t236 - 0.5 * t237 - 0.5 * t238)
-        + dq2 * t395 + dq3 * t396 + dq4 * t397 + dq6 * t398 - t423 * t474 - t429 * t475
-        - t434 * t476 - t438 * t477;
-    let t479 = t443
-        * (dq1 * (-0.5 * t242 - 0.5 * t250 - 0.5 * t251) + dq2 * t406 + dq3 * t407
-            + dq4 * t408 + dq5 * t409 - t424 * t474 - t430 * t475 - t435 * t476
-            - t439 * t477 - t442 * t478);
-    let t480 = t441 * t478 - t442 * t479;
-    let t481 = t437 * t477 - t438 * t480 - t439 * t479;
-    let t482 = t432 * t476 - t433 * t481 - t434 * t480 - t435 * t479;
-    let t483 = t426 * t475 - t427 * t482 - t428 * t481 - t429 * t480 - t430 * t479;
-    let t484 = dq1 * t338 + dq2 * (t0 * t144 - t1 * t151) + dq3 * t343 + dq4 * t344
-        + dq5 * t345 + dq6 * t346;
-    let t485 = 0.5 * dq3 * p.a2 * t324 + t358 + dq5 * t359 + t361 - t420 * t484;
-    let t486 = t361 - 0.5 * t362 + dq1 * t373 + t378 + dq5 * t379 - t421 * t484
-        - t427 * t485;
-    let t487 = dq1 * t382 + dq2 * (-t213 - 0.5 * t216 - 0.5 * t217 - t218) + t387
-        + dq5 * t388 + t390 - t422 * t484 - t428 * t485 - t433 * t486;
-    let t488 = dq1 * t395 + dq2 * (t227 - 0.5 * t230 - 0.5 * t325 + t326) + dq3 * t399
-        + dq4 * t400 + t402 - t423 * t484 - t429 * t485 - t434 * t486 - t438 * t487;
-    let t489 = t443
-        * (dq1 * t406 + t411 + t412 + t414 + t416 - t424 * t484 - t430 * t485
-            - t435 * t486 - t439 * t487 - t442 * t488);
-    let t490 = t441 * t488 - t442 * t489;
-    let t491 = t437 * t487 - t438 * t490 - t439 * t489;
-    let t492 = t432 * t486 - t433 * t491 - t434 * t490 - t435 * t489;
-    let t493 = t426 * t485 - t427 * t492 - t428 * t491 - t429 * t490 - t430 * t489;
-    let t494 = dq1 * t339 + dq2 * t343
-        + dq3
-            * (t5
-                * (t273 + 2.0 * t274
-                    + t7 * (t0 * (t155 - t3 * t88) + t1 * (t2 * t116 - t153)))
-                + p.d3 * (t0 * (t112 - t196) + t1 * (t2 * t94 - t161)) + t282
-                + p.m3 * p.r3y * (t280 + t1 * (-t169 - t170))) + dq4 * t347 + dq5 * t348
-        + dq6 * t349;
-    let t495 = t358 + t361 + dq1 * t353 + 0.5 * t362 + dq3 * p.a2 * (t122 - t209)
-        + dq5 * t363 - t420 * t494;
-    let t496 = t361 + t378 + dq5 * t380 - t421 * t494 - t427 * t495;
-    let t497 = t387 + t390 + dq1 * t383 + dq2 * t386 + dq5 * t391 - t422 * t494
-        - t428 * t495 - t433 * t496;
-    let t498 = t402 + dq1 * t396 + dq2 * t399 + dq3 * (t227 - 0.5 * t230 + t326)
-        + dq4 * t403 - t423 * t494 - t429 * t495 - t434 * t496 - t438 * t497;
-    let t499 = t443
-        * (t411 + t412 + t414 + t416 + dq1 * t407 - t424 * t494 - t430 * t495
-            - t435 * t496 - t439 * t497 - t442 * t498);
-    let t500 = t441 * t498 - t442 * t499;
-    let t501 = t437 * t497 - t438 * t500 - t439 * t499;
-    let t502 = t432 * t496 - t433 * t501 - t434 * t500 - t435 * t499;
-    let t503 = t426 * t495 - t427 * t502 - t428 * t501 - t429 * t500 - t430 * t499;
-    let t504 = dq1 * t340 + dq2 * t344 + dq3 * t347
-        + dq4 * t7
-            * (t0 * (t3 * t219 + p.m6 * p.r6z * t2 * t44 + p.a2 * p.m6 * p.r6z * t5)
-                + t1 * (t2 * t219 + p.m6 * p.r6z * t3 * (-t42 - t43))) + dq5 * t350
-        + dq6 * t351;
-    let t505 = dq1 * t354 + dq2 * t357 + dq3 * t357 + dq4 * t7 * (t4 * t199 - t118)
-        + dq5 * t364 + t366 - t420 * t504;
-    let t506 = t366 + dq1 * t374 + dq2 * t377 + dq3 * t377 + dq4 * t7 * t256 + dq5 * t381
-        - t421 * t504 - t427 * t505;
-    let t507 = dq5 * t6 * t7 * t53 + 0.5 * dq6 * t7 * t7 * t241 - t422 * t504
-        - t428 * t505 - t433 * t506;
-    let t508 = dq1 * t397 - t392 + dq2 * t400 + dq3 * t403 + dq6 * t404 - t423 * t504
-        - t429 * t505 - t434 * t506 - t438 * t507;
-    let t509 = t443
-        * (dq1 * t408 - 0.5 * t394 + dq2 * t413 + dq3 * t413 + dq5 * t417 - t424 * t504
-            - t430 * t505 - t435 * t506 - t439 * t507 - t442 * t508);
-    let t510 = t441 * t508 - t442 * t509;
-    let t511 = t437 * t507 - t438 * t510 - t439 * t509;
-    let t512 = t432 * t506 - t433 * t511 - t434 * t510 - t435 * t509;
-    let t513 = t426 * t505 - t427 * t512 - t428 * t511 - t429 * t510 - t430 * t509;
-    let t514 = dq1 * t341 + dq2 * t345 + dq3 * t348 + dq4 * t350
-        + dq5
-            * (t282
-                + t5
-                    * (t0 * (-p.d4 * p.m6 * p.r6z * t3 * t7 - p.m6 * p.r6z * t7 * t185)
-                        + t1
-                            * (-p.d4 * p.m6 * p.r6z * t2 * t7
-                                - p.a3 * p.m6 * p.r6z * t3 * t7))
-                + p.d3 * p.m6 * p.r6z * t167) + dq6 * t352;
-    let t515 = dq1 * t355 + dq2 * t359 + dq3 * t363 + dq4 * t364
-        + dq5 * (p.m6 * p.r6z * t6 * t202 - t259 - p.m6 * p.r6z * t4 * t7 * t41) + t368
-        - t420 * t514;
-    let t516 = t368 + dq1 * t375 + dq2 * t379 + dq3 * t380 + dq4 * t381
-        + dq5 * (-t258 - t259 - p.d4 * p.m6 * p.r6z * t4 * t7) - t421 * t514
-        - t427 * t515;
-    let t517 = dq1 * t384 + dq2 * t388 + dq3 * t391 + t392 + dq5 * t6 * t8 * t9 * t63
-        + dq6 * t393 - t422 * t514 - t428 * t515 - t433 * t516;
-    let t518 = dq6 * t405 - t423 * t514 - t429 * t515 - t434 * t516 - t438 * t517;
-    let t519 = t443
-        * (dq1 * t409 + dq2 * t415 + dq3 * t415 + dq4 * t417 + dq5 * (t239 - t240)
-            - t424 * t514 - t430 * t515 - t435 * t516 - t439 * t517 - t442 * t518);
-    let t520 = t441 * t518 - t442 * t519;
-    let t521 = t437 * t517 - t438 * t520 - t439 * t519;
-    let t522 = t432 * t516 - t433 * t521 - t434 * t520 - t435 * t519;
-    let t523 = t426 * t515 - t427 * t522 - t428 * t521 - t429 * t520 - t430 * t519;
-    let t524 = dq1 * t342 + dq2 * t346 + dq3 * t349 + dq4 * t351 + dq5 * t352;
-    let t525 = dq1 * t356 + t369 + t370 + t371 + t372 - t420 * t524;
-    let t526 = t369 + t370 + t371 + t372 + dq1 * t376 - t421 * t524 - t427 * t525;
-    let t527 = dq1 * t385 + dq2 * t389 + dq3 * t389 + 0.5 * t394 + dq5 * t393
-        - t422 * t524 - t428 * t525 - t433 * t526;
-    let t528 = dq1 * t398 + dq2 * t401 + dq3 * t401 + dq4 * t404 + dq5 * t405
-        - t423 * t524 - t429 * t525 - t434 * t526 - t438 * t527;
-    let t529 = t443
-        * (-t424 * t524 - t430 * t525 - t435 * t526 - t439 * t527 - t442 * t528);
-    let t530 = t441 * t528 - t442 * t529;
-    let t531 = t437 * t527 - t438 * t530 - t439 * t529;
-    let t532 = t432 * t526 - t433 * t531 - t434 * t530 - t435 * t529;
-    let t533 = t426 * t525 - t427 * t532 - t428 * t531 - t429 * t530 - t430 * t529;
+    let t28_f = fma(dq5, t341, fma(dq4, t340, fma(dq3, t339, dq2 * t338)));
+    let t474 = fma(dq6, t342, t28_f);
+    let t29_f = fma(
+        dq5,
+        t355,
+        fma(dq4, t354, fma(dq3, t353, dq1 * fma(-0.5, t205, -0.5 * t204))),
+    );
+    let t475 = fma(-t420, t474, fma(dq6, t356, t29_f));
+    let t30_f = fma(
+        dq5,
+        t375,
+        fma(
+            dq4,
+            t374,
+            fma(dq2, t373, dq1 * fma(-0.5, t208, fma(-0.5, t207, fma(-0.5, t206, t210)))),
+        ),
+    );
+    let t476 = fma(-t427, t475, fma(-t421, t474, fma(dq6, t376, t30_f)));
+    let t31_f = fma(
+        dq5,
+        t384,
+        fma(
+            dq3,
+            t383,
+            fma(dq2, t382, dq1 * (fma(-0.5, t221, fma(-0.5, t220, -t218)) - t222)),
+        ),
+    );
+    let t32_f = fma(-t428, t475, fma(-t422, t474, fma(dq6, t385, t31_f)));
+    let t477 = fma(-t433, t476, t32_f);
+    let t33_f = fma(-0.5, t237, fma(-0.5, t236, fma(-0.5, t223, t233)));
+    let t34_f = fma(
+        dq4,
+        t397,
+        fma(dq3, t396, fma(dq2, t395, dq1 * fma(-0.5, t238, t33_f))),
+    );
+    let t35_f = fma(-t429, t475, fma(-t423, t474, fma(dq6, t398, t34_f)));
+    let t478 = fma(-t438, t477, fma(-t434, t476, t35_f));
+    let t36_f = fma(
+        dq4,
+        t408,
+        fma(
+            dq3,
+            t407,
+            fma(dq2, t406, dq1 * fma(-0.5, t251, fma(-0.5, t250, -0.5 * t242))),
+        ),
+    );
+    let t37_f = fma(-t430, t475, fma(-t424, t474, fma(dq5, t409, t36_f)));
+    let t479 = t443 * fma(-t442, t478, fma(-t439, t477, fma(-t435, t476, t37_f)));
+    let t480 = fma(-t442, t479, t441 * t478);
+    let t481 = fma(-t439, t479, fma(-t438, t480, t437 * t477));
+    let t482 = fma(-t435, t479, fma(-t434, t480, fma(-t433, t481, t432 * t476)));
+    let t38_f = fma(-t429, t480, fma(-t428, t481, fma(-t427, t482, t426 * t475)));
+    let t483 = fma(-t430, t479, t38_f);
+    let t39_f = fma(
+        dq4,
+        t344,
+        fma(dq3, t343, fma(dq2, fma(-t1, t151, t0 * t144), dq1 * t338)),
+    );
+    let t484 = fma(dq6, t346, fma(dq5, t345, t39_f));
+    let t485 = fma(
+        -t420,
+        t484,
+        fma(dq5, t359, fma(0.5 * dq3 * p.a2, t324, t358)) + t361,
+    );
+    let t40_f = fma(dq5, t379, fma(dq1, t373, fma(-0.5, t362, t361)) + t378);
+    let t486 = fma(-t427, t485, fma(-t421, t484, t40_f));
+    let t41_f = fma(
+        -t422,
+        t484,
+        fma(
+            dq5,
+            t388,
+            fma(dq2, fma(-0.5, t217, fma(-0.5, t216, -t213)) - t218, dq1 * t382) + t387,
+        ) + t390,
+    );
+    let t487 = fma(-t433, t486, fma(-t428, t485, t41_f));
+    let t42_f = fma(
+        dq4,
+        t400,
+        fma(
+            dq3,
+            t399,
+            fma(dq2, fma(-0.5, t325, fma(-0.5, t230, t227)) + t326, dq1 * t395),
+        ),
+    ) + t402;
+    let t43_f = fma(-t434, t486, fma(-t429, t485, fma(-t423, t484, t42_f)));
+    let t488 = fma(-t438, t487, t43_f);
+    let t44_f = fma(
+        -t430,
+        t485,
+        fma(-t424, t484, fma(dq1, t406, t411) + t412 + t414 + t416),
+    );
+    let t489 = t443 * fma(-t442, t488, fma(-t439, t487, fma(-t435, t486, t44_f)));
+    let t490 = fma(-t442, t489, t441 * t488);
+    let t491 = fma(-t439, t489, fma(-t438, t490, t437 * t487));
+    let t492 = fma(-t435, t489, fma(-t434, t490, fma(-t433, t491, t432 * t486)));
+    let t45_f = fma(-t429, t490, fma(-t428, t491, fma(-t427, t492, t426 * t485)));
+    let t493 = fma(-t430, t489, t45_f);
+    let t46_f = fma(
+        dq4,
+        t347,
+        fma(
+            dq3,
+            fma(
+                p.m3 * p.r3y,
+                fma(t1, -t169 - t170, t280),
+                fma(
+                    p.d3,
+                    fma(t1, fma(t2, t94, -t161), t0 * (t112 - t196)),
+                    t5
+                        * fma(
+                            t7,
+                            fma(t1, fma(t2, t116, -t153), t0 * fma(-t3, t88, t155)),
+                            fma(2.0, t274, t273),
+                        ),
+                ) + t282,
+            ),
+            fma(dq2, t343, dq1 * t339),
+        ),
+    );
+    let t494 = fma(dq6, t349, fma(dq5, t348, t46_f));
+    let t47_f = fma(
+        dq3 * p.a2,
+        t122 - t209,
+        fma(0.5, t362, fma(dq1, t353, t358 + t361)),
+    );
+    let t495 = fma(-t420, t494, fma(dq5, t363, t47_f));
+    let t496 = fma(-t427, t495, fma(-t421, t494, fma(dq5, t380, t361 + t378)));
+    let t48_f = fma(dq5, t391, fma(dq2, t386, fma(dq1, t383, t387 + t390)));
+    let t497 = fma(-t433, t496, fma(-t428, t495, fma(-t422, t494, t48_f)));
+    let t49_f = fma(
+        dq3,
+        fma(-0.5, t230, t227) + t326,
+        fma(dq2, t399, fma(dq1, t396, t402)),
+    );
+    let t50_f = fma(-t429, t495, fma(-t423, t494, fma(dq4, t403, t49_f)));
+    let t498 = fma(-t438, t497, fma(-t434, t496, t50_f));
+    let t51_f = fma(
+        -t430,
+        t495,
+        fma(-t424, t494, fma(dq1, t407, t411 + t412 + t414 + t416)),
+    );
+    let t499 = t443 * fma(-t442, t498, fma(-t439, t497, fma(-t435, t496, t51_f)));
+    let t500 = fma(-t442, t499, t441 * t498);
+    let t501 = fma(-t439, t499, fma(-t438, t500, t437 * t497));
+    let t502 = fma(-t435, t499, fma(-t434, t500, fma(-t433, t501, t432 * t496)));
+    let t52_f = fma(-t429, t500, fma(-t428, t501, fma(-t427, t502, t426 * t495)));
+    let t503 = fma(-t430, t499, t52_f);
+    let t53_f = fma(
+        dq4 * t7,
+        fma(
+            t1,
+            fma(p.m6 * p.r6z * t3, -t42 - t43, t2 * t219),
+            t0 * fma(p.a2 * p.m6 * p.r6z, t5, fma(p.m6 * p.r6z * t2, t44, t3 * t219)),
+        ),
+        fma(dq3, t347, fma(dq2, t344, dq1 * t340)),
+    );
+    let t504 = fma(dq6, t351, fma(dq5, t350, t53_f));
+    let t54_f = fma(
+        dq4 * t7,
+        fma(t4, t199, -t118),
+        fma(dq3, t357, fma(dq2, t357, dq1 * t354)),
+    );
+    let t505 = fma(-t420, t504, fma(dq5, t364, t54_f) + t366);
+    let t55_f = fma(dq3, t377, fma(dq2, t377, fma(dq1, t374, t366)));
+    let t56_f = fma(-t421, t504, fma(dq5, t381, fma(dq4 * t7, t256, t55_f)));
+    let t506 = fma(-t427, t505, t56_f);
+    let t57_f = fma(
+        -t428,
+        t505,
+        fma(-t422, t504, fma(0.5 * dq6 * t7 * t7, t241, dq5 * t6 * t7 * t53)),
+    );
+    let t507 = fma(-t433, t506, t57_f);
+    let t58_f = fma(dq3, t403, fma(dq2, t400, fma(dq1, t397, -t392)));
+    let t59_f = fma(-t429, t505, fma(-t423, t504, fma(dq6, t404, t58_f)));
+    let t508 = fma(-t438, t507, fma(-t434, t506, t59_f));
+    let t60_f = fma(dq3, t413, fma(dq2, t413, fma(-0.5, t394, dq1 * t408)));
+    let t61_f = fma(-t430, t505, fma(-t424, t504, fma(dq5, t417, t60_f)));
+    let t509 = t443 * fma(-t442, t508, fma(-t439, t507, fma(-t435, t506, t61_f)));
+    let t510 = fma(-t442, t509, t441 * t508);
+    let t511 = fma(-t439, t509, fma(-t438, t510, t437 * t507));
+    let t512 = fma(-t435, t509, fma(-t434, t510, fma(-t433, t511, t432 * t506)));
+    let t62_f = fma(-t429, t510, fma(-t428, t511, fma(-t427, t512, t426 * t505)));
+    let t513 = fma(-t430, t509, t62_f);
+    let t63_f = fma(dq4, t350, fma(dq3, t348, fma(dq2, t345, dq1 * t341)));
+    let t514 = fma(
+        dq6,
+        t352,
+        fma(
+            dq5,
+            fma(
+                p.d3 * p.m6 * p.r6z,
+                t167,
+                fma(
+                    t5,
+                    fma(
+                        t1,
+                        fma(
+                            -p.a3 * p.m6 * p.r6z * t3,
+                            t7,
+                            -p.d4 * p.m6 * p.r6z * t2 * t7,
+                        ),
+                        t0
+                            * fma(
+                                -p.m6 * p.r6z * t7,
+                                t185,
+                                -p.d4 * p.m6 * p.r6z * t3 * t7,
+                            ),
+                    ),
+                    t282,
+                ),
+            ),
+            t63_f,
+        ),
+    );
+    let t64_f = fma(dq4, t364, fma(dq3, t363, fma(dq2, t359, dq1 * t355)));
+    let t515 = fma(
+        -t420,
+        t514,
+        fma(
+            dq5,
+            fma(-p.m6 * p.r6z * t4 * t7, t41, fma(p.m6 * p.r6z * t6, t202, -t259)),
+            t64_f,
+        ) + t368,
+    );
+    let t65_f = fma(dq3, t380, fma(dq2, t379, fma(dq1, t375, t368)));
+    let t66_f = fma(
+        -t421,
+        t514,
+        fma(dq5, fma(-p.d4 * p.m6 * p.r6z * t4, t7, -t258 - t259), fma(dq4, t381, t65_f)),
+    );
+    let t516 = fma(-t427, t515, t66_f);
+    let t67_f = fma(
+        dq5 * t6 * t8 * t9,
+        t63,
+        fma(dq3, t391, fma(dq2, t388, dq1 * t384)) + t392,
+    );
+    let t68_f = fma(-t428, t515, fma(-t422, t514, fma(dq6, t393, t67_f)));
+    let t517 = fma(-t433, t516, t68_f);
+    let t69_f = fma(-t434, t516, fma(-t429, t515, fma(-t423, t514, dq6 * t405)));
+    let t518 = fma(-t438, t517, t69_f);
+    let t70_f = fma(dq4, t417, fma(dq3, t415, fma(dq2, t415, dq1 * t409)));
+    let t71_f = fma(-t430, t515, fma(-t424, t514, fma(dq5, t239 - t240, t70_f)));
+    let t519 = t443 * fma(-t442, t518, fma(-t439, t517, fma(-t435, t516, t71_f)));
+    let t520 = fma(-t442, t519, t441 * t518);
+    let t521 = fma(-t439, t519, fma(-t438, t520, t437 * t517));
+    let t522 = fma(-t435, t519, fma(-t434, t520, fma(-t433, t521, t432 * t516)));
+    let t72_f = fma(-t429, t520, fma(-t428, t521, fma(-t427, t522, t426 * t515)));
+    let t523 = fma(-t430, t519, t72_f);
+    let t73_f = fma(dq4, t351, fma(dq3, t349, fma(dq2, t346, dq1 * t342)));
+    let t524 = fma(dq5, t352, t73_f);
+    let t525 = fma(-t420, t524, fma(dq1, t356, t369) + t370 + t371 + t372);
+    let t526 = fma(
+        -t427,
+        t525,
+        fma(-t421, t524, fma(dq1, t376, t369 + t370 + t371 + t372)),
+    );
+    let t74_f = fma(0.5, t394, fma(dq3, t389, fma(dq2, t389, dq1 * t385)));
+    let t75_f = fma(-t428, t525, fma(-t422, t524, fma(dq5, t393, t74_f)));
+    let t527 = fma(-t433, t526, t75_f);
+    let t76_f = fma(dq4, t404, fma(dq3, t401, fma(dq2, t401, dq1 * t398)));
+    let t77_f = fma(-t429, t525, fma(-t423, t524, fma(dq5, t405, t76_f)));
+    let t528 = fma(-t438, t527, fma(-t434, t526, t77_f));
+    let t78_f = fma(-t439, t527, fma(-t435, t526, fma(-t430, t525, -t424 * t524)));
+    let t529 = t443 * fma(-t442, t528, t78_f);
+    let t530 = fma(-t442, t529, t441 * t528);
+    let t531 = fma(-t439, t529, fma(-t438, t530, t437 * t527));
+    let t532 = fma(-t435, t529, fma(-t434, t530, fma(-t433, t531, t432 * t526)));
+    let t79_f = fma(-t429, t530, fma(-t428, t531, fma(-t427, t532, t426 * t525)));
+    let t533 = fma(-t430, t529, t79_f);
+    let t80_f = fma(-t422, t481, fma(-t421, t482, fma(-t420, t483, t419 * t474)));
+    let t81_f = fma(-t422, t491, fma(-t421, t492, fma(-t420, t493, t419 * t484)));
+    let t82_f = fma(-t422, t501, fma(-t421, t502, fma(-t420, t503, t419 * t494)));
+    let t83_f = fma(-t422, t511, fma(-t421, t512, fma(-t420, t513, t419 * t504)));
+    let t84_f = fma(-t422, t521, fma(-t421, t522, fma(-t420, t523, t419 * t514)));
+    let t85_f = fma(-t422, t531, fma(-t421, t532, fma(-t420, t533, t419 * t524)));
+    let t86_f = fma(
+        t437 * t447,
+        t447,
+        fma(t432 * t445, t445, fma(t426 * t444, t444, t419)),
+    );
+    let t87_f = fma(
+        t441 * t451,
+        t451,
+        fma(t437 * t448, t448, fma(t432 * t446, t446, t426)),
+    );
     (
         [
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -2411,18 +3866,12 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -(t419 * t474 - t420 * t483 - t421 * t482 - t422 * t481 - t423 * t480
-                    - t424 * t479),
-                -(t419 * t484 - t420 * t493 - t421 * t492 - t422 * t491 - t423 * t490
-                    - t424 * t489),
-                -(t419 * t494 - t420 * t503 - t421 * t502 - t422 * t501 - t423 * t500
-                    - t424 * t499),
-                -(t419 * t504 - t420 * t513 - t421 * t512 - t422 * t511 - t423 * t510
-                    - t424 * t509),
-                -(t419 * t514 - t420 * t523 - t421 * t522 - t422 * t521 - t423 * t520
-                    - t424 * t519),
-                -(t419 * t524 - t420 * t533 - t421 * t532 - t422 * t531 - t423 * t530
-                    - t424 * t529),
+                -fma(-t424, t479, fma(-t423, t480, t80_f)),
+                -fma(-t424, t489, fma(-t423, t490, t81_f)),
+                -fma(-t424, t499, fma(-t423, t500, t82_f)),
+                -fma(-t424, t509, fma(-t423, t510, t83_f)),
+                -fma(-t424, t519, fma(-t423, t520, t84_f)),
+                -fma(-t424, t529, fma(-t423, t530, t85_f)),
             ],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t483, -t493, -t503, -t513, -t523, -t533],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t482, -t492, -t502, -t512, -t522, -t532],
@@ -2438,27 +3887,22 @@ pub fn state_matrices(
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [
-                t419 + t426 * t444 * t444 + t432 * t445 * t445 + t437 * t447 * t447
-                    + t441 * t450 * t450 + t443 * t454 * t454,
+                fma(t443 * t454, t454, fma(t441 * t450, t450, t86_f)),
                 t459,
                 t460,
                 t461,
                 t462,
                 t463,
             ],
-            [
-                t459,
-                t426 + t432 * t446 * t446 + t437 * t448 * t448 + t441 * t451 * t451
-                    + t443 * t455 * t455,
-                t464,
-                t465,
-                t466,
-                t467,
-            ],
+            [t459, fma(t443 * t455, t455, t87_f), t464, t465, t466, t467],
             [
                 t460,
                 t464,
-                t432 + t437 * t449 * t449 + t441 * t452 * t452 + t443 * t456 * t456,
+                fma(
+                    t443 * t456,
+                    t456,
+                    fma(t441 * t452, t452, fma(t437 * t449, t449, t432)),
+                ),
                 t468,
                 t469,
                 t470,
@@ -2467,11 +3911,11 @@ pub fn state_matrices(
                 t461,
                 t465,
                 t468,
-                t437 + t441 * t453 * t453 + t443 * t457 * t457,
+                fma(t443 * t457, t457, fma(t441 * t453, t453, t437)),
                 t471,
                 t472,
             ],
-            [t462, t466, t469, t471, t441 + t443 * t458 * t458, t473],
+            [t462, t466, t469, t471, fma(t443 * t458, t458, t441), t473],
             [t463, t467, t470, t472, t473, t443],
         ],
     )
@@ -2521,7 +3965,7 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t29 = t0 * t20;
     let t30 = t1 * t26;
     let t31 = t0 * t23;
-    let t32 = t1 * t17 + t31;
+    let t32 = fma(t1, t17, t31);
     let t33 = t1 * t20;
     let t34 = t0 * t26;
     let t35 = t33 + t34;
@@ -2546,15 +3990,15 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t54 = p.i5xx - p.i5zz - p.i6zz + t50 + t51 + t53;
     let t55 = t7 * t54;
     let t56 = t7 * t7 * t54;
-    let t57 = 2.0 * t48 - 1.0;
+    let t57 = fma(2.0, t48, -1.0);
     let t58 = p.i6xx * t57;
-    let t59 = 1.0 - 2.0 * t48;
+    let t59 = fma(-2.0, t48, 1.0);
     let t60 = p.i6yy * t59;
     let t61 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t58 + t60;
     let t62 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t56 + t58 + t60;
     let t63 = t5 * t62;
     let t64 = p.i6yy - p.i6xx;
-    let t65 = t63 + 2.0 * t4 * t6 * t8 * t9 * t64;
+    let t65 = fma(2.0 * t4 * t6 * t8 * t9, t64, t63);
     let t66 = t5 * t65;
     let t67 = p.i6xx * (t48 - 1.0);
     let t68 = p.i5zz - p.i5xx + p.i6zz - t50 - t51 + t67;
@@ -2565,17 +4009,21 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t73 = -p.m3 - p.m4 - p.m5 - p.m6;
     let t74 = p.a3 * t73;
     let t75 = p.m3 * p.r3x;
-    let t76 = p.a3 * (t74 - 2.0 * t75);
+    let t76 = p.a3 * fma(-2.0, t75, t74);
     let t77 = p.m4 + p.m5 + p.m6;
     let t78 = p.d4 * t77;
     let t79 = p.m4 * p.r4y;
     let t80 = p.m6 * p.r6z * t6;
-    let t81 = p.d4 * (t78 + 2.0 * t79 + 2.0 * t80);
+    let t81 = p.d4 * fma(2.0, t80, fma(2.0, t79, t78));
     let t82 = p.r3x * p.r3x;
     let t83 = p.m3 * (t39 - t82);
     let t84 = p.m4 * p.r4y * p.r4y;
-    let t85 = p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t50 + t51
-        + t53 + t66 + 2.0 * t72 + t76 + t81 + t83 + t84;
+    let t85 = fma(
+        2.0,
+        t72,
+        p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t50 + t51 + t53
+            + t66,
+    ) + t76 + t81 + t83 + t84;
     let t86 = t2 * t85;
     let t87 = t6 * t68;
     let t88 = p.d4 * p.m6 * p.r6z;
@@ -2587,33 +4035,58 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t94 = p.m3 * p.r3z;
     let t95 = t78 + t79 + t80 + t94;
     let t96 = p.m3 * p.r3x * p.r3z;
-    let t97 = t7 * t93 + p.a3 * t95 + t96;
+    let t97 = fma(p.a3, t95, t7 * t93) + t96;
     let t98 = t3 * t97;
     let t99 = p.m6 * p.r6z * t4 * t7;
     let t100 = t74 - t75 + t99;
-    let t101 = t86 + 2.0 * t98 + p.a2 * t100;
-    let t102 = p.i4xx - p.i4zz + p.i5xx - p.i5yy + t7 * t7 * t68 + p.i6xx * t59
-        + p.i6yy * t57;
+    let t101 = fma(p.a2, t100, fma(2.0, t98, t86));
+    let t102 = fma(
+        p.i6yy,
+        t57,
+        fma(p.i6xx, t59, fma(t7 * t7, t68, p.i4xx - p.i4zz + p.i5xx - p.i5yy)),
+    );
     let t103 = t4 * t6 * t8 * t9 * t91;
-    let t104 = t5 * t102 + 2.0 * t103;
+    let t104 = fma(2.0, t103, t5 * t102);
     let t105 = t5 * t104;
     let t106 = t55 - t70;
     let t107 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
     let t108 = p.d4 * (-p.m4 - p.m5 - p.m6);
-    let t109 = p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t50 - t51
-        + t67 - t84 + t105 + 2.0 * t7 * t106 + p.a3 * (2.0 * t75 + t107)
-        + p.d4 * (t108 - 2.0 * t79 - 2.0 * t80) + p.m3 * (t82 - t39);
+    let t0_f = fma(
+        p.d4,
+        fma(-2.0, t80, fma(-2.0, t79, t108)),
+        fma(
+            p.a3,
+            fma(2.0, t75, t107),
+            fma(
+                2.0 * t7,
+                t106,
+                p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t50 - t51
+                    + t67 - t84 + t105,
+            ),
+        ),
+    );
+    let t109 = fma(p.m3, t82 - t39, t0_f);
     let t110 = t2 * t97;
-    let t111 = t3 * t109 + 2.0 * t110 + p.a2 * t95;
-    let t112 = t0 * t101 + t1 * t111;
+    let t111 = fma(p.a2, t95, fma(2.0, t110, t3 * t109));
+    let t112 = fma(t1, t111, t0 * t101);
     let t113 = t2 * t100;
     let t114 = p.m2 * p.r2x;
     let t115 = p.r2x * p.r2x;
-    let t116 = p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
-        - p.i6zz + t50 + t51 + t53 + t66 + 2.0 * t72 + t76 + t81 + t83 + t84
-        + p.a2 * (2.0 * t113 + p.a2 * (-p.m2 - p.m3 - p.m4 - p.m5 - p.m6) - 2.0 * t114)
-        + p.m2 * (t36 - t115);
-    let t117 = t88 + t6 * t54;
+    let t116 = fma(
+        p.m2,
+        t36 - t115,
+        fma(
+            p.a2,
+            fma(-2.0, t114, fma(p.a2, -p.m2 - p.m3 - p.m4 - p.m5 - p.m6, 2.0 * t113)),
+            fma(
+                2.0,
+                t72,
+                p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
+                    - p.i6zz + t50 + t51 + t53 + t66,
+            ) + t76 + t81 + t83 + t84,
+        ),
+    );
+    let t117 = fma(t6, t54, t88);
     let t118 = t4 * t117;
     let t119 = t5 * t8 * t9 * t64;
     let t120 = t118 + t119;
@@ -2622,260 +4095,385 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t123 = t2 * t122;
     let t124 = p.m2 * p.r2y;
     let t125 = p.a3 * t122;
-    let t126 = t121 - t96 + p.a2 * (t123 - t124) + t125 - p.m2 * p.r2x * p.r2y;
-    let t127 = 2.0 * t3 * t112 + t1 * t116 + 2.0 * t0 * t126;
+    let t126 = fma(-p.m2 * p.r2x, p.r2y, fma(p.a2, t123 - t124, t121 - t96) + t125);
+    let t127 = fma(2.0 * t0, t126, fma(t1, t116, 2.0 * t3 * t112));
     let t128 = t3 * t85;
     let t129 = t121 - t96 + t125;
-    let t130 = t128 + 2.0 * t2 * t129 + 2.0 * p.a2 * t122;
+    let t130 = fma(2.0 * p.a2, t122, fma(2.0 * t2, t129, t128));
     let t131 = t75 - t99 + t107;
     let t132 = t2 * t131;
     let t133 = p.a2 * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6);
     let t134 = p.m6 * p.r6z * (t40 - t41);
-    let t135 = t55 + 2.0 * t134;
+    let t135 = fma(2.0, t134, t55);
     let t136 = t4 * t62;
     let t137 = t5 * t6 * t8 * t9 * t91;
-    let t138 = t136 - t49 + 2.0 * t137;
-    let t139 = t6 * t8 * t9 * t64 + t5 * t138 + p.d3 * t100 + p.m3 * p.r3y * t38;
+    let t138 = fma(2.0, t137, t136 - t49);
+    let t139 = fma(
+        p.m3 * p.r3y,
+        t38,
+        fma(p.d3, t100, fma(t5, t138, t6 * t8 * t9 * t64)),
+    );
     let t140 = t2 * t139;
     let t141 = t5 * t117;
     let t142 = t4 * t8 * t9 * t91;
     let t143 = t141 + t142;
     let t144 = p.m3 * p.r3y * p.r3z;
-    let t145 = t7 * t143 + p.d3 * t95 - t144;
-    let t146 = t140 + t3 * t145
-        + p.a2 * (p.d3 * t73 - p.m2 * p.r2z + p.m3 * p.r3y - p.m6 * p.r6z * t5 * t7)
-        - p.m2 * p.r2x * p.r2z;
+    let t145 = fma(p.d3, t95, t7 * t143) - t144;
+    let t146 = fma(
+        -p.m2 * p.r2x,
+        p.r2z,
+        fma(
+            p.a2,
+            fma(-p.m6 * p.r6z * t5, t7, fma(p.m3, p.r3y, fma(-p.m2, p.r2z, p.d3 * t73))),
+            fma(t3, t145, t140),
+        ),
+    );
     let t147 = t3 * t139;
     let t148 = t5 * t89;
     let t149 = t4 * t8 * t9 * t64;
     let t150 = t148 + t149;
     let t151 = t7 * t150;
-    let t152 = t144 + t151 + p.d3 * t122;
-    let t153 = t147 + t2 * t152 - p.m2 * p.r2y * p.r2z;
-    let t154 = t4 * t7 * t54 - p.a3 * p.m6 * p.r6z;
+    let t152 = fma(p.d3, t122, t144 + t151);
+    let t153 = fma(-p.m2 * p.r2y, p.r2z, fma(t2, t152, t147));
+    let t154 = fma(-p.a3 * p.m6, p.r6z, t4 * t7 * t54);
     let t155 = t3 * t154;
-    let t156 = t2 * t89 + t155;
+    let t156 = fma(t2, t89, t155);
     let t157 = t2 * t154;
-    let t158 = t157 + t3 * t117;
-    let t159 = t0 * t156 + t1 * t158;
-    let t160 = t0 * t3 * t61 + t1 * t2 * t61;
-    let t161 = p.i6xx * t14 + p.i6yy * (-t12 - t13);
-    let t162 = t7 * t159 + t4 * t160 + 2.0 * t5 * t6 * t8 * t9 * t161;
+    let t158 = fma(t3, t117, t157);
+    let t159 = fma(t1, t158, t0 * t156);
+    let t160 = fma(t1 * t2, t61, t0 * t3 * t61);
+    let t161 = fma(p.i6yy, -t12 - t13, p.i6xx * t14);
+    let t162 = fma(2.0 * t5 * t6 * t8 * t9, t161, fma(t4, t160, t7 * t159));
     let t163 = t3 * t100;
     let t164 = t123 + t163;
-    let t165 = t113 + t3 * t95;
+    let t165 = fma(t3, t95, t113);
     let t166 = t24 - t25;
-    let t167 = t29 + t1 * t166;
+    let t167 = fma(t1, t166, t29);
     let t168 = t18 + t19;
-    let t169 = t30 + t0 * t168;
-    let t170 = p.i6xx * t167 + p.i6yy * t169;
+    let t169 = fma(t0, t168, t30);
+    let t170 = fma(p.i6yy, t169, p.i6xx * t167);
     let t171 = t3 * t38;
     let t172 = p.r3z * t2;
     let t173 = t171 + t172;
-    let t174 = t2 * t38 - p.r3z * t3;
+    let t174 = fma(-p.r3z, t3, t2 * t38);
     let t175 = t3 * t120;
     let t176 = t55 + t134;
-    let t177 = t175 + t2 * t176 - p.a2 * p.m6 * p.r6z * t4;
+    let t177 = fma(-p.a2 * p.m6 * p.r6z, t4, fma(t2, t176, t175));
     let t178 = t2 * t120;
-    let t179 = t69 + p.m6 * p.r6z * (t41 - t40);
-    let t180 = t178 + t3 * t179;
-    let t181 = t0 * t177 + t1 * t180;
+    let t179 = fma(p.m6 * p.r6z, t41 - t40, t69);
+    let t180 = fma(t3, t179, t178);
+    let t181 = fma(t1, t180, t0 * t177);
     let t182 = p.i4yy + p.i5zz + p.i6zz;
     let t183 = -p.i4yy - p.i5zz - p.i6zz;
     let t184 = p.i6yy * t52;
-    let t185 = p.i5yy + t47 + p.m6 * p.r6z * (p.r6z + p.d4 * t6) + t184;
+    let t185 = fma(p.m6 * p.r6z, fma(p.d4, t6, p.r6z), p.i5yy + t47) + t184;
     let t186 = t3 * t185;
-    let t187 = -p.a2 - p.a3 * t2;
-    let t188 = t186 + p.m6 * p.r6z * t6 * t187;
-    let t189 = t2 * t185 + p.a3 * p.m6 * p.r6z * t3 * t6;
-    let t190 = t0 * t188 + t1 * t189;
+    let t187 = fma(-p.a3, t2, -p.a2);
+    let t188 = fma(p.m6 * p.r6z * t6, t187, t186);
+    let t189 = fma(p.a3 * p.m6 * p.r6z * t3, t6, t2 * t185);
+    let t190 = fma(t1, t189, t0 * t188);
     let t191 = -t21 - t22;
     let t192 = t16 - t15;
     let t193 = t1 * t192;
-    let t194 = t0 * t191 + t193;
-    let t195 = p.i6xx * t194 + p.i6yy * t32;
+    let t194 = fma(t0, t191, t193);
+    let t195 = fma(p.i6yy, t32, p.i6xx * t194);
     let t196 = t0 * t192;
     let t197 = t28 + t196;
     let t198 = t3 * t122;
-    let t199 = p.a3 * (2.0 * t75 - 2.0 * t99 + t107);
+    let t199 = p.a3 * (fma(-2.0, t99, 2.0 * t75) + t107);
     let t200 = p.m3 * (t39 + t82);
     let t201 = t132 + t198;
-    let t202 = t87 + p.m6 * p.r6z * (t37 - p.d4);
-    let t203 = t149 + t5 * t202;
-    let t204 = p.i5yy + t47 + t184 + p.m6 * p.r6z * (p.r6z + t6 * t42);
-    let t205 = -p.a3 - p.a2 * t2;
+    let t202 = fma(p.m6 * p.r6z, t37 - p.d4, t87);
+    let t203 = fma(t5, t202, t149);
+    let t204 = fma(p.m6 * p.r6z, fma(t6, t42, p.r6z), p.i5yy + t47 + t184);
+    let t205 = fma(-p.a2, t2, -p.a3);
     let t206 = t7 * t8 * t9 * t64;
     let t207 = t0 * t127;
-    let t208 = t1 * (2.0 * t3 * (t0 * t111 - t1 * t101) + t0 * t116 - 2.0 * t1 * t126);
+    let t208 = t1
+        * fma(-2.0 * t1, t126, fma(t0, t116, 2.0 * t3 * fma(-t1, t101, t0 * t111)));
     let t209 = t1
-        * (2.0 * t2 * t112
-            + 2.0 * t3 * (t0 * (2.0 * t110 - t128) + t1 * (t2 * t109 - 2.0 * t98))
-            - 2.0 * p.a2 * t1 * t3 * t100 - 2.0 * p.a2 * t0 * t3 * t122);
+        * fma(
+            -2.0 * p.a2 * t0 * t3,
+            t122,
+            fma(
+                -2.0 * p.a2 * t1 * t3,
+                t100,
+                fma(
+                    2.0 * t3,
+                    fma(t1, fma(-2.0, t98, t2 * t109), t0 * fma(2.0, t110, -t128)),
+                    2.0 * t2 * t112,
+                ),
+            ),
+        );
     let t210 = t2 * t130;
-    let t211 = t3 * (t86 - 2.0 * t3 * t129);
+    let t211 = t3 * fma(-2.0 * t3, t129, t86);
     let t212 = t3 * t131;
     let t213 = p.a2 * t3 * t131;
     let t214 = t4 * t65;
-    let t215 = t5 * (t136 - 2.0 * t5 * t6 * t8 * t9 * t64);
+    let t215 = t5 * fma(-2.0 * t5 * t6 * t8 * t9, t64, t136);
     let t216 = p.a3 * p.m6 * p.r6z * t5 * t7;
-    let t217 = t214 + t215 - 2.0 * t216;
+    let t217 = fma(-2.0, t216, t214 + t215);
     let t218 = t142 - t148;
     let t219 = t4 * t104;
-    let t220 = t5 * (t4 * t102 - 2.0 * t137);
+    let t220 = t5 * fma(-2.0, t137, t4 * t102);
     let t221 = p.a2 * p.m6 * p.r6z * t2 * t5 * t7;
     let t222 = t149 - t141;
     let t223 = t1
-        * (2.0 * t3
-            * (t0 * (t2 * t217 + 2.0 * t3 * t7 * t218 - p.a2 * p.m6 * p.r6z * t5 * t7)
-                + t1 * (t3 * (2.0 * t216 + t219 + t220) + 2.0 * t2 * t7 * t218))
-            + t1 * (t214 + t215 - 2.0 * t216 - 2.0 * t221) + 2.0 * t0 * t7 * t222);
-    let t224 = t3 * (t3 * t217 + 2.0 * t2 * t7 * t222);
+        * fma(
+            2.0 * t0 * t7,
+            t222,
+            fma(
+                t1,
+                fma(-2.0, t221, fma(-2.0, t216, t214 + t215)),
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(2.0 * t2 * t7, t218, t3 * (fma(2.0, t216, t219) + t220)),
+                        t0
+                            * fma(
+                                -p.a2 * p.m6 * p.r6z * t5,
+                                t7,
+                                fma(2.0 * t3 * t7, t218, t2 * t217),
+                            ),
+                    ),
+            ),
+        );
+    let t224 = t3 * fma(2.0 * t2 * t7, t222, t3 * t217);
     let t225 = p.m6 * p.r6z * t7 * t45;
     let t226 = t6 * t7 * t54;
-    let t227 = t5 * (2.0 * t5 * t6 * t7 * t54 - 2.0 * t4 * t7 * t8 * t9 * t64);
+    let t227 = t5 * fma(-2.0 * t4 * t7 * t8 * t9, t64, 2.0 * t5 * t6 * t7 * t54);
     let t228 = t6 * t71;
     let t229 = t6 * t7 * t68;
     let t230 = p.d4 * p.m6 * p.r6z * t7;
-    let t231 = t227 + 2.0 * t228 + 2.0 * t229 - 2.0 * t230;
-    let t232 = t6 * t93 - t49 - t4 * t7 * t7 * t68;
-    let t233 = t5 * (2.0 * t5 * t6 * t7 * t68 - 2.0 * t4 * t7 * t8 * t9 * t91);
+    let t231 = fma(-2.0, t230, fma(2.0, t229, fma(2.0, t228, t227)));
+    let t232 = fma(-t4 * t7 * t7, t68, fma(t6, t93, -t49));
+    let t233 = t5 * fma(-2.0 * t4 * t7 * t8 * t9, t91, 2.0 * t5 * t6 * t7 * t68);
     let t234 = p.a2 * p.m6 * p.r6z * t7;
     let t235 = p.m6 * p.r6z * t2 * t4 * t6;
     let t236 = p.a2 * p.m6 * p.r6z * t2 * t4 * t6;
     let t237 = t6 * t120;
     let t238 = t4 * t7 * t7 * t54;
+    let t1_f = fma(-2.0, t230, fma(2.0, t229, fma(2.0, t228, t227)));
     let t239 = t1
-        * (2.0 * t3
-            * (t0 * (t2 * t231 + 2.0 * t3 * t232 + p.a2 * p.m6 * p.r6z * t4 * t6)
-                + t1
-                    * (t3 * (2.0 * t226 + 2.0 * t230 + t233 + 2.0 * t6 * t106)
-                        + 2.0 * t2 * t232 - t234))
-            + t1 * (t227 + 2.0 * t228 + 2.0 * t229 - 2.0 * t230 + 2.0 * t236)
-            + 2.0 * t0 * (t49 + t237 - t238 + p.a2 * p.m6 * p.r6z * t2 * t7));
-    let t240 = t3 * (2.0 * t234 + t3 * t231 + 2.0 * t2 * (t49 + t237 - t238));
+        * fma(
+            2.0 * t0,
+            fma(p.a2 * p.m6 * p.r6z * t2, t7, t49 + t237 - t238),
+            fma(
+                t1,
+                fma(2.0, t236, t1_f),
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(
+                            2.0 * t2,
+                            t232,
+                            t3 * fma(2.0 * t6, t106, fma(2.0, t230, 2.0 * t226) + t233),
+                        ) - t234,
+                        t0
+                            * fma(
+                                p.a2 * p.m6 * p.r6z * t4,
+                                t6,
+                                fma(2.0 * t3, t232, t2 * t231),
+                            ),
+                    ),
+            ),
+        );
+    let t240 = t3 * fma(2.0 * t2, t49 + t237 - t238, fma(t3, t231, 2.0 * t234));
     let t241 = t6 * t135;
     let t242 = p.i6yy * t8 * t9;
     let t243 = p.i6xx * t8 * t9;
-    let t244 = 2.0 * t242 - 2.0 * t243;
+    let t244 = fma(-2.0, t243, 2.0 * t242);
     let t245 = t7 * t7 * t244;
-    let t246 = 4.0 * t243 - 4.0 * t242 + t245;
-    let t247 = 2.0 * t243 - 2.0 * t242;
+    let t246 = fma(-4.0, t242, 4.0 * t243) + t245;
+    let t247 = fma(-2.0, t242, 2.0 * t243);
     let t248 = t7 * t7 * t247;
-    let t249 = 2.0 * t242 - 2.0 * t243
-        + t5
-            * (t5 * t246 - 2.0 * t4 * t6 * t9 * t9 * t64 + 2.0 * t4 * t6 * t8 * t8 * t64)
-        + 2.0 * t248;
-    let t250 = t4 * t6 * t247 - t5 * t9 * t9 * t91 + t5 * t8 * t8 * t91;
+    let t249 = fma(
+        2.0,
+        t248,
+        fma(
+            t5,
+            fma(
+                2.0 * t4 * t6 * t8 * t8,
+                t64,
+                fma(-2.0 * t4 * t6 * t9 * t9, t64, t5 * t246),
+            ),
+            fma(-2.0, t243, 2.0 * t242),
+        ),
+    );
+    let t250 = fma(t5 * t8 * t8, t91, fma(-t5 * t9 * t9, t91, t4 * t6 * t247));
     let t251 = t5
-        * (t5 * (4.0 * t242 - 4.0 * t243 + t248) - 2.0 * t4 * t6 * t9 * t9 * t91
-            + 2.0 * t4 * t6 * t8 * t8 * t91);
-    let t252 = t4 * t6 * t244 - t5 * t9 * t9 * t64 + t5 * t8 * t8 * t64;
+        * fma(
+            2.0 * t4 * t6 * t8 * t8,
+            t91,
+            fma(-2.0 * t4 * t6 * t9 * t9, t91, t5 * (fma(-4.0, t243, 4.0 * t242) + t248)),
+        );
+    let t252 = fma(t5 * t8 * t8, t64, fma(-t5 * t9 * t9, t64, t4 * t6 * t244));
     let t253 = t1
-        * (2.0 * t3
-            * (t0 * (t2 * t249 + 2.0 * t3 * t7 * t250)
-                + t1
-                    * (t3 * (2.0 * t243 - 2.0 * t242 + 2.0 * t245 + t251)
-                        + 2.0 * t2 * t7 * t250)) + t1 * t249 + 2.0 * t0 * t7 * t252);
-    let t254 = t3 * (t3 * t249 + 2.0 * t2 * t7 * t252);
-    let t255 = t1 * (t2 * t145 - t147);
-    let t256 = t0 * (t140 - t3 * t152);
-    let t257 = t4 * t138 + t5 * (2.0 * t103 - t63) - p.d3 * p.m6 * p.r6z * t5 * t7;
-    let t258 = t1 * (t2 * t257 + t3 * t7 * (t118 - t92) - p.a2 * p.m6 * p.r6z * t4 * t7);
+        * fma(
+            2.0 * t0 * t7,
+            t252,
+            fma(
+                t1,
+                t249,
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(
+                            2.0 * t2 * t7,
+                            t250,
+                            t3 * (fma(2.0, t245, fma(-2.0, t242, 2.0 * t243)) + t251),
+                        ),
+                        t0 * fma(2.0 * t3 * t7, t250, t2 * t249),
+                    ),
+            ),
+        );
+    let t254 = t3 * fma(2.0 * t2 * t7, t252, t3 * t249);
+    let t255 = t1 * fma(t2, t145, -t147);
+    let t256 = t0 * fma(-t3, t152, t140);
+    let t257 = fma(
+        -p.d3 * p.m6 * p.r6z * t5,
+        t7,
+        fma(t5, fma(2.0, t103, -t63), t4 * t138),
+    );
+    let t258 = t1
+        * fma(-p.a2 * p.m6 * p.r6z * t4, t7, fma(t3 * t7, t118 - t92, t2 * t257));
     let t259 = t90 - t119;
-    let t260 = t0 * (t3 * t257 + t2 * t7 * t259);
+    let t260 = t0 * fma(t2 * t7, t259, t3 * t257);
     let t261 = p.a3 * p.m6 * p.r6z * t6;
     let t262 = t5 * t7 * t8 * t9 * t91;
-    let t263 = t5 * (2.0 * t4 * t6 * t7 * t54 - t261 - 2.0 * t262) - t206
-        + p.d3 * p.m6 * p.r6z * t4 * t6;
+    let t263 = fma(
+        p.d3 * p.m6 * p.r6z * t4,
+        t6,
+        fma(t5, fma(-2.0, t262, fma(2.0 * t4 * t6 * t7, t54, -t261)), -t206),
+    );
     let t264 = p.d3 * p.m6 * p.r6z * t7;
     let t265 = t1
-        * (t2 * t263 + t3 * (t6 * t143 - t5 * t7 * t7 * t54 - t264)
-            - p.a2 * p.m6 * p.r6z * t5 * t6);
+        * fma(
+            -p.a2 * p.m6 * p.r6z * t5,
+            t6,
+            fma(t3, fma(-t5 * t7 * t7, t54, t6 * t143) - t264, t2 * t263),
+        );
     let t266 = t6 * t150;
     let t267 = t5 * t7 * t7 * t68;
-    let t268 = t0 * (t3 * t263 + t2 * (t264 + t266 - t267));
+    let t268 = t0 * fma(t2, t264 + t266 - t267, t3 * t263);
     let t269 = t5 * t6 * t9 * t9 * t91;
     let t270 = t5 * t6 * t8 * t8 * t91;
-    let t271 = t6 * t8 * t8 * t64 - t6 * t9 * t9 * t64
-        + t5 * (t4 * t246 - 2.0 * t269 + 2.0 * t270);
+    let t271 = fma(
+        t5,
+        fma(2.0, t270, fma(-2.0, t269, t4 * t246)),
+        fma(-t6 * t9 * t9, t64, t6 * t8 * t8 * t64),
+    );
     let t272 = t1
-        * (t2 * t271
-            + t3 * t7 * (t5 * t6 * t244 - t4 * t9 * t9 * t91 + t4 * t8 * t8 * t91));
-    let t273 = t5 * t6 * t247 - t4 * t9 * t9 * t64 + t4 * t8 * t8 * t64;
+        * fma(
+            t3 * t7,
+            fma(t4 * t8 * t8, t91, fma(-t4 * t9 * t9, t91, t5 * t6 * t244)),
+            t2 * t271,
+        );
+    let t273 = fma(t4 * t8 * t8, t64, fma(-t4 * t9 * t9, t64, t5 * t6 * t247));
     let t274 = t7 * t273;
-    let t275 = t0 * (t3 * t271 + t2 * t7 * t273);
-    let t276 = t4 * (t0 * t2 * t61 - t1 * t3 * t61);
-    let t277 = t5 * t6 * t8 * t9 * (p.i6xx * (t10 - t11) + p.i6yy * (t11 - t10));
-    let t278 = t5 * (t7 * (t0 * t158 - t1 * t156) + t276 + 2.0 * t277);
+    let t275 = t0 * fma(t2 * t7, t273, t3 * t271);
+    let t276 = t4 * fma(-t1 * t3, t61, t0 * t2 * t61);
+    let t277 = t5 * t6 * t8 * t9 * fma(p.i6yy, t11 - t10, p.i6xx * (t10 - t11));
+    let t278 = t5 * fma(2.0, t277, fma(t7, fma(-t1, t156, t0 * t158), t276));
     let t279 = t1 * t164;
-    let t280 = p.d3 * (t0 * t165 - t279);
+    let t280 = p.d3 * fma(t0, t165, -t279);
     let t281 = t0 * t166;
     let t282 = t1 * t168;
-    let t283 = t8 * t9 * (p.i6xx * (t281 - t33) + p.i6yy * (t34 - t282));
+    let t283 = t8 * t9 * fma(p.i6yy, t34 - t282, p.i6xx * (t281 - t33));
     let t284 = t0 * t174;
-    let t285 = p.m3 * p.r3y * (t284 - t1 * t173);
-    let t286 = t8 * t9 * (p.i6xx * (t281 + t282) + p.i6yy * t35);
+    let t285 = p.m3 * p.r3y * fma(-t1, t173, t284);
+    let t286 = t8 * t9 * fma(p.i6yy, t35, p.i6xx * (t281 + t282));
     let t287 = t4 * t162;
     let t288 = t5
-        * (t7 * (-t0 * t3 * t5 * t7 * t54 - t1 * t2 * t5 * t7 * t54) - t5 * t160
-            + 2.0 * t4 * t6 * t8 * t9 * t161);
+        * fma(
+            2.0 * t4 * t6 * t8 * t9,
+            t161,
+            fma(-t5, t160, t7 * fma(-t1 * t2 * t5 * t7, t54, -t0 * t3 * t5 * t7 * t54)),
+        );
     let t289 = p.d3
-        * (-p.m6 * p.r6z * t0 * t3 * t5 * t7 - p.m6 * p.r6z * t1 * t2 * t5 * t7);
+        * fma(-p.m6 * p.r6z * t1 * t2 * t5, t7, -p.m6 * p.r6z * t0 * t3 * t5 * t7);
     let t290 = t0 * t2 * t5 * t7;
     let t291 = t1 * t3 * t5 * t7;
-    let t292 = t8 * t9 * (p.i6xx * (t290 - t291) + p.i6yy * (t291 - t290));
+    let t292 = t8 * t9 * fma(p.i6yy, t291 - t290, p.i6xx * (t290 - t291));
     let t293 = t5
-        * (t6 * t159
-            + t7
-                * (t0 * (t3 * t4 * t6 * t54 - t2 * t7 * t68)
-                    + t1 * (t2 * t4 * t6 * t54 - t3 * t7 * t54))
-            - 2.0 * t5 * t7 * t8 * t9 * t161);
+        * fma(
+            -2.0 * t5 * t7 * t8 * t9,
+            t161,
+            fma(
+                t7,
+                fma(
+                    t1,
+                    fma(-t3 * t7, t54, t2 * t4 * t6 * t54),
+                    t0 * fma(-t2 * t7, t68, t3 * t4 * t6 * t54),
+                ),
+                t6 * t159,
+            ),
+        );
     let t294 = p.m6 * p.r6z * t3 * t7;
     let t295 = p.d3
-        * (t0 * (p.m6 * p.r6z * t2 * t7 + p.m6 * p.r6z * t3 * t4 * t6)
-            + t1 * (t235 - t294));
+        * fma(
+            t1,
+            t235 - t294,
+            t0 * fma(p.m6 * p.r6z * t3 * t4, t6, p.m6 * p.r6z * t2 * t7),
+        );
     let t296 = t1 * t191;
-    let t297 = 4.0 * t243 - 4.0 * t242;
+    let t297 = fma(-4.0, t242, 4.0 * t243);
     let t298 = t5
-        * (t7
-            * (t0 * (t2 * t6 * t247 + t3 * t4 * t7 * t244)
-                + t1 * (t2 * t4 * t7 * t244 + t3 * t6 * t244))
-            + t4 * (t0 * t3 * t297 + t1 * t2 * t297) - 2.0 * t5 * t6 * t9 * t9 * t161
-            + 2.0 * t5 * t6 * t8 * t8 * t161);
+        * fma(
+            2.0 * t5 * t6 * t8 * t8,
+            t161,
+            fma(
+                -2.0 * t5 * t6 * t9 * t9,
+                t161,
+                fma(
+                    t4,
+                    fma(t1 * t2, t297, t0 * t3 * t297),
+                    t7
+                        * fma(
+                            t1,
+                            fma(t3 * t6, t244, t2 * t4 * t7 * t244),
+                            t0 * fma(t3 * t4 * t7, t244, t2 * t6 * t247),
+                        ),
+                ),
+            ),
+        );
     let t299 = t9 * t9 * t170;
     let t300 = t8 * t8 * t170;
-    let t301 = t7 * (t0 * t180 - t1 * t177);
+    let t301 = t7 * fma(-t1, t177, t0 * t180);
     let t302 = t1 * t2 * t182;
     let t303 = t0 * t3 * t183;
-    let t304 = t7 * (t0 * (t178 - t3 * t176) + t1 * (t2 * t179 - t175));
+    let t304 = t7 * fma(t1, fma(t2, t179, -t175), t0 * fma(-t3, t176, t178));
     let t305 = t0 * t3 * t182;
     let t306 = t1 * t2 * t183;
     let t307 = t6 * t181;
     let t308 = t7
-        * (t0 * (t2 * t6 * t54 - t3 * t4 * t7 * t54)
-            + t1 * (t3 * t6 * t68 - t2 * t4 * t7 * t54));
+        * fma(
+            t1,
+            fma(-t2 * t4 * t7, t54, t3 * t6 * t68),
+            t0 * fma(-t3 * t4 * t7, t54, t2 * t6 * t54),
+        );
     let t309 = t7
-        * (t0 * (t3 * t252 + t2 * t7 * t244) + t1 * (t2 * t252 + t3 * t7 * t247));
+        * fma(t1, fma(t3 * t7, t247, t2 * t252), t0 * fma(t2 * t7, t244, t3 * t252));
     let t310 = t0 * t189;
-    let t311 = t5 * (t310 - t1 * t188);
-    let t312 = t8 * t9 * (p.i6xx * (t196 - t296) + p.i6yy * (t27 - t28));
+    let t311 = t5 * fma(-t1, t188, t310);
+    let t312 = t8 * t9 * fma(p.i6yy, t27 - t28, p.i6xx * (t196 - t296));
     let t313 = p.d3 * p.m6 * p.r6z * (t31 - t193);
-    let t314 = t5 * (t310 + t1 * (p.a3 * p.m6 * p.r6z * t2 * t6 - t186));
+    let t314 = t5 * fma(t1, fma(p.a3 * p.m6 * p.r6z * t2, t6, -t186), t310);
     let t315 = p.d3 * p.m6 * p.r6z * t32;
     let t316 = t4 * t190;
     let t317 = t0 * t3 * t5 * t6;
     let t318 = t1 * t2 * t5 * t6;
-    let t319 = t8 * t9 * (p.i6xx * (t317 + t318) + p.i6yy * (-t317 - t318));
-    let t320 = p.d3 * p.m6 * p.r6z * (t0 * t2 * t5 * t6 - t1 * t3 * t5 * t6);
-    let t321 = t5 * (t0 * t3 * t247 + t1 * t2 * t247);
+    let t319 = t8 * t9 * fma(p.i6yy, -t317 - t318, p.i6xx * (t317 + t318));
+    let t320 = p.d3 * p.m6 * p.r6z * fma(-t1 * t3 * t5, t6, t0 * t2 * t5 * t6);
+    let t321 = t5 * fma(t1 * t2, t247, t0 * t3 * t247);
     let t322 = t9 * t9 * t195;
     let t323 = t8 * t8 * t195;
     let t324 = p.i6zz * (t29 - t30);
     let t325 = p.i6zz * t167;
-    let t326 = p.i6zz * (t1 * t2 * t5 * t7 + t0 * t3 * t5 * t7);
+    let t326 = p.i6zz * fma(t0 * t3 * t5, t7, t1 * t2 * t5 * t7);
     let t327 = p.i6zz * t194;
-    let t328 = 2.0 * t123 - 2.0 * t212;
-    let t329 = p.a2 * (2.0 * t294 - 2.0 * t235);
+    let t328 = fma(-2.0, t212, 2.0 * t123);
+    let t329 = p.a2 * fma(-2.0, t235, 2.0 * t294);
     let t330 = p.a3 * p.m6 * p.r6z * t4 * t6;
     let t331 = p.a2 * (t294 - t235);
     let t332 = t6 * t203;
@@ -2888,245 +4486,491 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t339 = t7 * t9 * t9 * t64;
     let t340 = t7 * t8 * t8 * t64;
     let t341 = p.i6zz * t7;
-    let t342 = 0.5 * t207 + 0.5 * t208;
-    let t343 = 0.5 * t209 + 0.5 * t210 + 0.5 * t211 - t213;
-    let t344 = t221 + 0.5 * t223 + 0.5 * t224 + t225;
-    let t345 = 0.5 * t226 - t236 + 0.5 * t239 + 0.5 * t240 + 0.5 * t241;
-    let t346 = 0.5 * t245 + 0.5 * t253 + 0.5 * t254;
-    let t347 = 0.5 * t255 + 0.5 * t256 + 0.5 * t278 + 0.5 * t280 + 0.5 * t283
-        + 0.5 * t285;
-    let t348 = 0.5 * t258 + 0.5 * t260 + 0.5 * t301 - 0.5 * t302 + 0.5 * t303;
-    let t349 = 0.5 * t265 + 0.5 * t268 + 0.5 * t311 + 0.5 * t312 + 0.5 * t313;
-    let t350 = 0.5 * t272 + 0.5 * t275 + 0.5 * t324;
-    let t351 = 0.5 * t287 + 0.5 * t288 + 0.5 * t289 + 0.5 * t292 + 0.5 * t304
-        - 0.5 * t305 + 0.5 * t306;
-    let t352 = 0.5 * t293 + 0.5 * t295
-        + t8 * t9 * (p.i6xx * t197 + p.i6yy * (t27 + t296)) + 0.5 * t314 + 0.5 * t315;
-    let t353 = 0.5 * t298 - 0.5 * t299 + 0.5 * t300 + 0.5 * t325;
-    let t354 = 0.5 * t307 + 0.5 * t308 + 0.5 * t316 + 0.5 * t319 + 0.5 * t320;
-    let t355 = 0.5 * t309 + 0.5 * t326;
-    let t356 = 0.5 * t321 - 0.5 * t322 + 0.5 * t323 + 0.5 * t327;
-    let t357 = 0.5 * t255 + 0.5 * t256 - 0.5 * t278 - 0.5 * t280 - 0.5 * t283
-        - 0.5 * t285;
-    let t358 = 0.5 * t258 + 0.5 * t260 - 0.5 * t301 + 0.5 * t302 - 0.5 * t303;
-    let t359 = 0.5 * t265 + 0.5 * t268 - 0.5 * t311 - 0.5 * t312 - 0.5 * t313;
-    let t360 = 0.5 * t272 + 0.5 * t275 - 0.5 * t324;
-    let t361 = t216 + 0.5 * t219 + 0.5 * t220 + t221;
+    let t342 = fma(0.5, t208, 0.5 * t207);
+    let t343 = fma(0.5, t211, fma(0.5, t210, 0.5 * t209)) - t213;
+    let t344 = fma(0.5, t224, fma(0.5, t223, t221)) + t225;
+    let t2_f = fma(0.5, t240, fma(0.5, t239, fma(0.5, t226, -t236)));
+    let t345 = fma(0.5, t241, t2_f);
+    let t346 = fma(0.5, t254, fma(0.5, t253, 0.5 * t245));
+    let t3_f = fma(0.5, t280, fma(0.5, t278, fma(0.5, t256, 0.5 * t255)));
+    let t347 = fma(0.5, t285, fma(0.5, t283, t3_f));
+    let t4_f = fma(-0.5, t302, fma(0.5, t301, fma(0.5, t260, 0.5 * t258)));
+    let t348 = fma(0.5, t303, t4_f);
+    let t5_f = fma(0.5, t312, fma(0.5, t311, fma(0.5, t268, 0.5 * t265)));
+    let t349 = fma(0.5, t313, t5_f);
+    let t350 = fma(0.5, t324, fma(0.5, t275, 0.5 * t272));
+    let t6_f = fma(0.5, t292, fma(0.5, t289, fma(0.5, t288, 0.5 * t287)));
+    let t351 = fma(0.5, t306, fma(-0.5, t305, fma(0.5, t304, t6_f)));
+    let t7_f = fma(
+        0.5,
+        t314,
+        fma(t8 * t9, fma(p.i6yy, t27 + t296, p.i6xx * t197), fma(0.5, t295, 0.5 * t293)),
+    );
+    let t352 = fma(0.5, t315, t7_f);
+    let t353 = fma(0.5, t325, fma(0.5, t300, fma(-0.5, t299, 0.5 * t298)));
+    let t8_f = fma(0.5, t319, fma(0.5, t316, fma(0.5, t308, 0.5 * t307)));
+    let t354 = fma(0.5, t320, t8_f);
+    let t355 = fma(0.5, t326, 0.5 * t309);
+    let t356 = fma(0.5, t327, fma(0.5, t323, fma(-0.5, t322, 0.5 * t321)));
+    let t9_f = fma(-0.5, t280, fma(-0.5, t278, fma(0.5, t256, 0.5 * t255)));
+    let t357 = fma(-0.5, t285, fma(-0.5, t283, t9_f));
+    let t10_f = fma(0.5, t302, fma(-0.5, t301, fma(0.5, t260, 0.5 * t258)));
+    let t358 = fma(-0.5, t303, t10_f);
+    let t11_f = fma(-0.5, t312, fma(-0.5, t311, fma(0.5, t268, 0.5 * t265)));
+    let t359 = fma(-0.5, t313, t11_f);
+    let t360 = fma(-0.5, t324, fma(0.5, t275, 0.5 * t272));
+    let t361 = fma(0.5, t220, fma(0.5, t219, t216)) + t221;
     let t362 = dq4 * t361;
-    let t363 = 0.5 * t233 - t230 + 0.5 * t329 - t330;
-    let t364 = t243 - t242 + 0.5 * t251;
+    let t363 = fma(0.5, t329, fma(0.5, t233, -t230)) - t330;
+    let t364 = fma(0.5, t251, t243 - t242);
     let t365 = dq6 * t364;
     let t366 = dq2 * p.a2 * t328;
-    let t367 = 0.5 * t233 - t230 - 0.5 * t236 - t330 + 0.5 * t331 + 0.5 * t333;
-    let t368 = 0.5 * t103 - 0.5 * t267 + 0.5 * t332 - 0.5 * t334;
-    let t369 = 0.5 * t274 + 0.5 * t336;
+    let t12_f = fma(0.5, t331, fma(-0.5, t236, fma(0.5, t233, -t230)) - t330);
+    let t367 = fma(0.5, t333, t12_f);
+    let t368 = fma(-0.5, t334, fma(0.5, t332, fma(-0.5, t267, 0.5 * t103)));
+    let t369 = fma(0.5, t336, 0.5 * t274);
     let t370 = dq6 * t369;
-    let t371 = 0.5 * t270 - 0.5 * t269 + 0.5 * t335 + 0.5 * t337;
+    let t371 = fma(0.5, t337, fma(0.5, t335, fma(-0.5, t269, 0.5 * t270)));
     let t372 = dq6 * t371;
     let t373 = dq2 * t364;
     let t374 = dq3 * t364;
     let t375 = dq4 * t369;
     let t376 = dq5 * t371;
-    let t377 = 0.5 * t278 - 0.5 * t255 - 0.5 * t256 + 0.5 * t280 + 0.5 * t283
-        + 0.5 * t285;
-    let t378 = 0.5 * t287 + 0.5 * t288 + 0.5 * t289 + 0.5 * t292 - 0.5 * t304
-        + 0.5 * t305 - 0.5 * t306;
-    let t379 = 0.5 * t293 + 0.5 * t295 - 0.5 * t314 - 0.5 * t315;
-    let t380 = 0.5 * t298 - 0.5 * t299 + 0.5 * t300 - 0.5 * t325;
-    let t381 = t216 + 0.5 * t219 + 0.5 * t220;
+    let t13_f = fma(0.5, t280, fma(-0.5, t256, fma(-0.5, t255, 0.5 * t278)));
+    let t377 = fma(0.5, t285, fma(0.5, t283, t13_f));
+    let t14_f = fma(0.5, t292, fma(0.5, t289, fma(0.5, t288, 0.5 * t287)));
+    let t378 = fma(-0.5, t306, fma(0.5, t305, fma(-0.5, t304, t14_f)));
+    let t379 = fma(-0.5, t315, fma(-0.5, t314, fma(0.5, t295, 0.5 * t293)));
+    let t380 = fma(-0.5, t325, fma(0.5, t300, fma(-0.5, t299, 0.5 * t298)));
+    let t381 = fma(0.5, t220, fma(0.5, t219, t216));
     let t382 = dq4 * t381;
-    let t383 = 0.5 * t233 - t230 + 0.5 * t236 - t330 + 0.5 * t331 - 0.5 * t333;
-    let t384 = 0.5 * t233 - t230 - t330;
-    let t385 = 0.5 * t103 + 0.5 * t266 - 0.5 * t267 - 0.5 * t338;
-    let t386 = 0.5 * t301 - 0.5 * t258 - 0.5 * t260 - 0.5 * t302 + 0.5 * t303;
-    let t387 = 0.5 * t304 - 0.5 * t287 - 0.5 * t288 - 0.5 * t289 - 0.5 * t292
-        - 0.5 * t305 + 0.5 * t306;
-    let t388 = 0.5 * t307 + 0.5 * t308 - 0.5 * t316 - 0.5 * t319 - 0.5 * t320;
-    let t389 = 0.5 * t309 - 0.5 * t326;
-    let t390 = -t216 - 0.5 * t219 - 0.5 * t220;
+    let t15_f = fma(0.5, t331, fma(0.5, t236, fma(0.5, t233, -t230)) - t330);
+    let t383 = fma(-0.5, t333, t15_f);
+    let t384 = fma(0.5, t233, -t230) - t330;
+    let t385 = fma(-0.5, t338, fma(-0.5, t267, fma(0.5, t266, 0.5 * t103)));
+    let t16_f = fma(-0.5, t302, fma(-0.5, t260, fma(-0.5, t258, 0.5 * t301)));
+    let t386 = fma(0.5, t303, t16_f);
+    let t17_f = fma(-0.5, t289, fma(-0.5, t288, fma(-0.5, t287, 0.5 * t304)));
+    let t387 = fma(0.5, t306, fma(-0.5, t305, fma(-0.5, t292, t17_f)));
+    let t18_f = fma(-0.5, t319, fma(-0.5, t316, fma(0.5, t308, 0.5 * t307)));
+    let t388 = fma(-0.5, t320, t18_f);
+    let t389 = fma(-0.5, t326, 0.5 * t309);
+    let t390 = fma(-0.5, t220, fma(-0.5, t219, -t216));
     let t391 = dq3 * t390;
-    let t392 = 0.5 * t332 - 0.5 * t103 - 0.5 * t267 + 0.5 * t334;
-    let t393 = 0.5 * t274 - 0.5 * t336;
+    let t392 = fma(0.5, t334, fma(-0.5, t267, fma(-0.5, t103, 0.5 * t332)));
+    let t393 = fma(-0.5, t336, 0.5 * t274);
     let t394 = dq6 * t393;
-    let t395 = 0.5 * t266 - 0.5 * t103 - 0.5 * t267 + 0.5 * t338;
+    let t395 = fma(0.5, t338, fma(-0.5, t267, fma(-0.5, t103, 0.5 * t266)));
     let t396 = dq4 * t6 * t7 * t54;
-    let t397 = 0.5 * t340 - 0.5 * t339 - 0.5 * t341;
+    let t397 = fma(-0.5, t341, fma(-0.5, t339, 0.5 * t340));
     let t398 = dq4 * t7 * t7 * t244;
-    let t399 = 0.5 * t311 - 0.5 * t265 - 0.5 * t268 + 0.5 * t312 + 0.5 * t313;
-    let t400 = 0.5 * t314 - 0.5 * t293 - 0.5 * t295 + 0.5 * t315;
-    let t401 = 0.5 * t316 - 0.5 * t307 - 0.5 * t308 + 0.5 * t319 + 0.5 * t320;
-    let t402 = 0.5 * t321 - 0.5 * t322 + 0.5 * t323 - 0.5 * t327;
-    let t403 = t230 - 0.5 * t233 - 0.5 * t236 + t330 - 0.5 * t331 + 0.5 * t333;
-    let t404 = 0.5 * t103 + 0.5 * t267 - 0.5 * t332 - 0.5 * t334;
-    let t405 = 0.5 * t270 - 0.5 * t269 + 0.5 * t335 - 0.5 * t337;
+    let t19_f = fma(0.5, t312, fma(-0.5, t268, fma(-0.5, t265, 0.5 * t311)));
+    let t399 = fma(0.5, t313, t19_f);
+    let t400 = fma(0.5, t315, fma(-0.5, t295, fma(-0.5, t293, 0.5 * t314)));
+    let t20_f = fma(0.5, t319, fma(-0.5, t308, fma(-0.5, t307, 0.5 * t316)));
+    let t401 = fma(0.5, t320, t20_f);
+    let t402 = fma(-0.5, t327, fma(0.5, t323, fma(-0.5, t322, 0.5 * t321)));
+    let t21_f = fma(-0.5, t331, fma(-0.5, t236, fma(-0.5, t233, t230)) + t330);
+    let t403 = fma(0.5, t333, t21_f);
+    let t404 = fma(-0.5, t334, fma(-0.5, t332, fma(0.5, t267, 0.5 * t103)));
+    let t405 = fma(-0.5, t337, fma(0.5, t335, fma(-0.5, t269, 0.5 * t270)));
     let t406 = dq6 * t405;
-    let t407 = 0.5 * t103 - 0.5 * t266 + 0.5 * t267 - 0.5 * t338;
-    let t408 = 0.5 * t340 - 0.5 * t339 + 0.5 * t341;
+    let t407 = fma(-0.5, t338, fma(0.5, t267, fma(-0.5, t266, 0.5 * t103)));
+    let t408 = fma(0.5, t341, fma(-0.5, t339, 0.5 * t340));
     let t409 = t243 - t242;
-    let t410 = 0.5 * t324 - 0.5 * t272 - 0.5 * t275;
-    let t411 = 0.5 * t299 - 0.5 * t298 - 0.5 * t300 + 0.5 * t325;
-    let t412 = 0.5 * t326 - 0.5 * t309;
-    let t413 = 0.5 * t322 - 0.5 * t321 - 0.5 * t323 + 0.5 * t327;
-    let t414 = t242 - t243 - 0.5 * t251;
+    let t410 = fma(-0.5, t275, fma(-0.5, t272, 0.5 * t324));
+    let t411 = fma(0.5, t325, fma(-0.5, t300, fma(-0.5, t298, 0.5 * t299)));
+    let t412 = fma(-0.5, t309, 0.5 * t326);
+    let t413 = fma(0.5, t327, fma(-0.5, t323, fma(-0.5, t321, 0.5 * t322)));
+    let t414 = fma(-0.5, t251, t242 - t243);
     let t415 = dq2 * t414;
     let t416 = dq3 * t414;
-    let t417 = 0.5 * t336 - 0.5 * t274;
+    let t417 = fma(-0.5, t274, 0.5 * t336);
     let t418 = dq4 * t417;
-    let t419 = 0.5 * t269 - 0.5 * t270 - 0.5 * t335 + 0.5 * t337;
+    let t419 = fma(0.5, t337, fma(-0.5, t335, fma(-0.5, t270, 0.5 * t269)));
     let t420 = dq5 * t419;
-    let t421 = 0.5 * t339 - 0.5 * t340 - 0.5 * t341;
-    let t422 = p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz + t1 * t127
-        + t3 * t130 + p.a2 * (2.0 * t114 + 2.0 * t132 + t133) + t7 * t135
-        + p.m3
-            * (t82 + p.a3 * (p.a3 + 2.0 * p.r3x) + p.d3 * (p.d3 - 2.0 * p.r3y)
-                + p.r3y * p.r3y) + p.a3 * p.a3 * t77 + p.d3 * p.d3 * t77
-        + p.m2 * (t115 + p.r2z * p.r2z);
+    let t421 = fma(-0.5, t341, fma(-0.5, t340, 0.5 * t339));
+    let t22_f = fma(
+        p.a2,
+        fma(2.0, t132, 2.0 * t114) + t133,
+        fma(t3, t130, fma(t1, t127, p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz)),
+    );
+    let t23_f = fma(
+        p.a3 * p.a3,
+        t77,
+        fma(
+            p.m3,
+            fma(
+                p.r3y,
+                p.r3y,
+                fma(p.d3, fma(-2.0, p.r3y, p.d3), fma(p.a3, fma(2.0, p.r3x, p.a3), t82)),
+            ),
+            fma(t7, t135, t22_f),
+        ),
+    );
+    let t422 = fma(p.m2, fma(p.r2z, p.r2z, t115), fma(p.d3 * p.d3, t77, t23_f));
     let t423 = 1.0 / t422;
-    let t424 = (t1 * t146 + t0 * t153) * t423;
-    let t425 = (t5 * t162 + p.d3 * (t0 * t164 + t1 * t165) + t8 * t9 * t170
-        + p.m3 * p.r3y * (t0 * t173 + t1 * t174)) * t423;
-    let t426 = (t7 * t181 + t0 * t2 * t182 + t1 * t3 * t183) * t423;
-    let t427 = (t5 * t190 + t8 * t9 * t195 + p.d3 * p.m6 * p.r6z * t197) * t423;
+    let t424 = fma(t0, t153, t1 * t146) * t423;
+    let t425 = fma(
+        p.m3 * p.r3y,
+        fma(t1, t174, t0 * t173),
+        fma(t8 * t9, t170, fma(p.d3, fma(t1, t165, t0 * t164), t5 * t162)),
+    ) * t423;
+    let t426 = fma(t1 * t3, t183, fma(t0 * t2, t182, t7 * t181)) * t423;
+    let t427 = fma(p.d3 * p.m6 * p.r6z, t197, fma(t8 * t9, t195, t5 * t190)) * t423;
     let t428 = p.i6zz * t35 * t423;
-    let t429 = p.i2zz + p.i3yy + p.i4zz + p.i5yy + t47 + t50 + t81 + t84 + t105 + t184
-        + p.a2 * (2.0 * t114 + 2.0 * t132 + t133 + 2.0 * t198) + t199
-        + p.m2 * (t36 + t115) + t200 - t422 * t424 * t424;
+    let t429 = fma(
+        -t422 * t424,
+        t424,
+        fma(
+            p.m2,
+            t36 + t115,
+            fma(
+                p.a2,
+                fma(2.0, t198, fma(2.0, t132, 2.0 * t114) + t133),
+                p.i2zz + p.i3yy + p.i4zz + p.i5yy + t47 + t50 + t81 + t84 + t105 + t184,
+            ) + t199,
+        ) + t200,
+    );
     let t430 = 1.0 / t429;
     let t431 = t430
-        * (p.i3yy + p.i4zz + p.i5yy + t47 + t50 + t81 + t84 + t105 + t184 + t199 + t200
-            + p.a2 * t201 - t422 * t424 * t425);
-    let t432 = t430 * (t7 * t203 - t422 * t424 * t426);
-    let t433 = t430 * (t137 + t4 * t204 + p.m6 * p.r6z * t7 * t205 - t422 * t424 * t427);
-    let t434 = t430 * (t46 - t422 * t424 * t428);
-    let t435 = p.i3yy + p.i4zz + p.i5yy + t47 + t50 + t81 + t84 + t105 + t184 + t199
-        + t200 - t422 * t425 * t425 - t429 * t431 * t431;
+        * fma(
+            -t422 * t424,
+            t425,
+            fma(
+                p.a2,
+                t201,
+                p.i3yy + p.i4zz + p.i5yy + t47 + t50 + t81 + t84 + t105 + t184 + t199
+                    + t200,
+            ),
+        );
+    let t432 = t430 * fma(-t422 * t424, t426, t7 * t203);
+    let t433 = t430
+        * fma(-t422 * t424, t427, fma(p.m6 * p.r6z * t7, t205, fma(t4, t204, t137)));
+    let t434 = t430 * fma(-t422 * t424, t428, t46);
+    let t435 = fma(
+        -t429 * t431,
+        t431,
+        fma(
+            -t422 * t425,
+            t425,
+            p.i3yy + p.i4zz + p.i5yy + t47 + t50 + t81 + t84 + t105 + t184 + t199 + t200,
+        ),
+    );
     let t436 = 1.0 / t435;
-    let t437 = t436 * (t151 - t422 * t425 * t426 - t429 * t431 * t432);
-    let t438 = t436 * (t137 - t49 + t4 * t185 - t422 * t425 * t427 - t429 * t431 * t433);
-    let t439 = t436 * (t46 - t422 * t425 * t428 - t429 * t431 * t434);
-    let t440 = p.i4yy + p.i5zz + p.i6zz + t56 - t422 * t426 * t426 - t429 * t432 * t432
-        - t435 * t437 * t437;
+    let t437 = t436 * fma(-t429 * t431, t432, fma(-t422 * t425, t426, t151));
+    let t438 = t436
+        * fma(-t429 * t431, t433, fma(-t422 * t425, t427, fma(t4, t185, t137 - t49)));
+    let t439 = t436 * fma(-t429 * t431, t434, fma(-t422 * t425, t428, t46));
+    let t440 = fma(
+        -t435 * t437,
+        t437,
+        fma(-t429 * t432, t432, fma(-t422 * t426, t426, p.i4yy + p.i5zz + p.i6zz + t56)),
+    );
     let t441 = 1.0 / t440;
     let t442 = t441
-        * (t206 - t422 * t426 * t427 - t429 * t432 * t433 - t435 * t437 * t438);
+        * fma(
+            -t435 * t437,
+            t438,
+            fma(-t429 * t432, t433, fma(-t422 * t426, t427, t206)),
+        );
     let t443 = t441
-        * (p.i6zz * t6 - t422 * t426 * t428 - t429 * t432 * t434 - t435 * t437 * t439);
-    let t444 = p.i5yy + t47 + t50 + t184 - t422 * t427 * t427 - t429 * t433 * t433
-        - t435 * t438 * t438 - t440 * t442 * t442;
+        * fma(
+            -t435 * t437,
+            t439,
+            fma(-t429 * t432, t434, fma(-t422 * t426, t428, p.i6zz * t6)),
+        );
+    let t24_f = fma(
+        -t435 * t438,
+        t438,
+        fma(-t429 * t433, t433, fma(-t422 * t427, t427, p.i5yy + t47 + t50 + t184)),
+    );
+    let t444 = fma(-t440 * t442, t442, t24_f);
     let t445 = 1.0 / t444;
     let t446 = t445
-        * (-t422 * t427 * t428 - t429 * t433 * t434 - t435 * t438 * t439
-            - t440 * t442 * t443);
-    let t447 = u[0]
-        - dq1 * (dq2 * t342 + dq3 * t343 + dq4 * t344 + dq5 * t345 + dq6 * t346)
-        - dq2
-            * (dq1 * t342 + dq2 * (t0 * t146 - t1 * t153) + dq3 * t347 + dq4 * t348
-                + dq5 * t349 + dq6 * t350)
-        - dq3
-            * (dq1 * t343 + dq2 * t347
-                + dq3
-                    * (t5
-                        * (t276 + 2.0 * t277
-                            + t7 * (t0 * (t157 - t3 * t89) + t1 * (t2 * t117 - t155)))
-                        + p.d3 * (t0 * (t113 - t198) + t1 * (t2 * t95 - t163)) + t286
-                        + p.m3 * p.r3y * (t284 + t1 * (-t171 - t172))) + dq4 * t351
-                + dq5 * t352 + dq6 * t353)
-        - dq4
-            * (dq1 * t344 + dq2 * t348 + dq3 * t351
-                + dq4 * t7
-                    * (t0
-                        * (t3 * t222 + p.m6 * p.r6z * t2 * t45
-                            + p.a2 * p.m6 * p.r6z * t5)
-                        + t1 * (t2 * t222 + p.m6 * p.r6z * t3 * (-t43 - t44)))
-                + dq5 * t354 + dq6 * t355)
-        - dq5
-            * (dq1 * t345 + dq2 * t349 + dq3 * t352 + dq4 * t354
-                + dq5
-                    * (t286
-                        + t5
-                            * (t0
-                                * (-p.d4 * p.m6 * p.r6z * t3 * t7
-                                    - p.m6 * p.r6z * t7 * t187)
-                                + t1
-                                    * (-p.d4 * p.m6 * p.r6z * t2 * t7
-                                        - p.a3 * p.m6 * p.r6z * t3 * t7))
-                        + p.d3 * p.m6 * p.r6z * t169) + dq6 * t356)
-        - dq6 * (dq1 * t346 + dq2 * t350 + dq3 * t353 + dq4 * t355 + dq5 * t356);
-    let t448 = u[1]
-        - p.g * (t0 * (t114 + t132 + t133 + t198) + t1 * (t123 - t124 + t163))
-        - dq1
-            * (dq1 * (-0.5 * t207 - 0.5 * t208) + dq3 * t357 + dq4 * t358 + dq5 * t359
-                + dq6 * t360)
-        - dq2 * (0.5 * dq3 * p.a2 * t328 + t362 + dq5 * t363 + t365)
-        - dq3
-            * (t362 + t365 + dq1 * t357 + 0.5 * t366 + dq3 * p.a2 * (t123 - t212)
-                + dq5 * t367)
-        - dq4
-            * (dq1 * t358 + dq2 * t361 + dq3 * t361 + dq4 * t7 * (t4 * t202 - t119)
-                + dq5 * t368 + t370)
-        - dq5
-            * (dq1 * t359 + dq2 * t363 + dq3 * t367 + dq4 * t368
-                + dq5 * (p.m6 * p.r6z * t6 * t205 - t262 - p.m6 * p.r6z * t4 * t7 * t42)
-                + t372) - dq6 * (dq1 * t360 + t373 + t374 + t375 + t376) - t424 * t447;
-    let t449 = u[2] - p.g * (t279 + t0 * t201)
-        - dq1
-            * (dq1 * (t213 - 0.5 * t209 - 0.5 * t210 - 0.5 * t211) + dq2 * t377
-                + dq4 * t378 + dq5 * t379 + dq6 * t380)
-        - dq2 * (t365 - 0.5 * t366 + dq1 * t377 + t382 + dq5 * t383)
-        - dq3 * (t365 + t382 + dq5 * t384)
-        - dq4
-            * (t370 + dq1 * t378 + dq2 * t381 + dq3 * t381 + dq4 * t7 * t259
-                + dq5 * t385)
-        - dq5
-            * (t372 + dq1 * t379 + dq2 * t383 + dq3 * t384 + dq4 * t385
-                + dq5 * (-t261 - t262 - p.d4 * p.m6 * p.r6z * t4 * t7))
-        - dq6 * (t373 + t374 + t375 + t376 + dq1 * t380) - t425 * t447 - t431 * t448;
-    let t450 = u[3] - p.g * p.m6 * p.r6z * t5 * t7 * t14
-        - dq1
-            * (dq1 * (-t221 - 0.5 * t223 - 0.5 * t224 - t225) + dq2 * t386 + dq3 * t387
-                + dq5 * t388 + dq6 * t389)
-        - dq2
-            * (dq1 * t386 + dq2 * (-t216 - 0.5 * t219 - 0.5 * t220 - t221) + t391
-                + dq5 * t392 + t394)
-        - dq3 * (t391 + t394 + dq1 * t387 + dq2 * t390 + dq5 * t395)
-        - dq4 * (dq5 * t6 * t7 * t54 + 0.5 * dq6 * t7 * t7 * t244)
-        - dq5
-            * (dq1 * t388 + dq2 * t392 + dq3 * t395 + t396 + dq5 * t6 * t8 * t9 * t64
-                + dq6 * t397)
-        - dq6 * (dq1 * t389 + dq2 * t393 + dq3 * t393 + 0.5 * t398 + dq5 * t397)
-        - t426 * t447 - t432 * t448 - t437 * t449;
-    let t451 = u[4] - p.g * p.m6 * p.r6z * t194
-        - dq1
-            * (dq1 * (t236 - 0.5 * t226 - 0.5 * t239 - 0.5 * t240 - 0.5 * t241)
-                + dq2 * t399 + dq3 * t400 + dq4 * t401 + dq6 * t402)
-        - dq2
-            * (dq1 * t399 + dq2 * (t230 - 0.5 * t233 - 0.5 * t329 + t330) + dq3 * t403
-                + dq4 * t404 + t406)
-        - dq3
-            * (t406 + dq1 * t400 + dq2 * t403 + dq3 * (t230 - 0.5 * t233 + t330)
-                + dq4 * t407)
-        - dq4 * (dq1 * t401 - t396 + dq2 * t404 + dq3 * t407 + dq6 * t408)
-        - dq5 * dq6 * t409
-        - dq6 * (dq1 * t402 + dq2 * t405 + dq3 * t405 + dq4 * t408 + dq5 * t409)
-        - t427 * t447 - t433 * t448 - t438 * t449 - t442 * t450;
-    let t452 = (1.0
-        / (p.i6zz - t422 * t428 * t428 - t429 * t434 * t434 - t435 * t439 * t439
-            - t440 * t443 * t443 - t444 * t446 * t446))
-        * (u[5]
-            - dq1
-                * (dq1 * (-0.5 * t245 - 0.5 * t253 - 0.5 * t254) + dq2 * t410
-                    + dq3 * t411 + dq4 * t412 + dq5 * t413)
-            - dq2 * (dq1 * t410 + t415 + t416 + t418 + t420)
-            - dq3 * (t415 + t416 + t418 + t420 + dq1 * t411)
-            - dq4 * (dq1 * t412 - 0.5 * t398 + dq2 * t417 + dq3 * t417 + dq5 * t421)
-            - dq5
-                * (dq1 * t413 + dq2 * t419 + dq3 * t419 + dq4 * t421
-                    + dq5 * (t242 - t243)) - t428 * t447 - t434 * t448 - t439 * t449
-            - t443 * t450 - t446 * t451);
-    let t453 = t445 * t451 - t446 * t452;
-    let t454 = t441 * t450 - t442 * t453 - t443 * t452;
-    let t455 = t436 * t449 - t437 * t454 - t438 * t453 - t439 * t452;
-    let t456 = t430 * t448 - t431 * t455 - t432 * t454 - t433 * t453 - t434 * t452;
+        * fma(
+            -t440 * t442,
+            t443,
+            fma(-t435 * t438, t439, fma(-t429 * t433, t434, -t422 * t427 * t428)),
+        );
+    let t25_f = fma(dq5, t345, fma(dq4, t344, fma(dq3, t343, dq2 * t342)));
+    let t26_f = fma(
+        dq4,
+        t348,
+        fma(dq3, t347, fma(dq2, fma(-t1, t153, t0 * t146), dq1 * t342)),
+    );
+    let t27_f = fma(
+        dq4,
+        t351,
+        fma(
+            dq3,
+            fma(
+                p.m3 * p.r3y,
+                fma(t1, -t171 - t172, t284),
+                fma(
+                    p.d3,
+                    fma(t1, fma(t2, t95, -t163), t0 * (t113 - t198)),
+                    t5
+                        * fma(
+                            t7,
+                            fma(t1, fma(t2, t117, -t155), t0 * fma(-t3, t89, t157)),
+                            fma(2.0, t277, t276),
+                        ),
+                ) + t286,
+            ),
+            fma(dq2, t347, dq1 * t343),
+        ),
+    );
+    let t28_f = fma(
+        dq4 * t7,
+        fma(
+            t1,
+            fma(p.m6 * p.r6z * t3, -t43 - t44, t2 * t222),
+            t0 * fma(p.a2 * p.m6 * p.r6z, t5, fma(p.m6 * p.r6z * t2, t45, t3 * t222)),
+        ),
+        fma(dq3, t351, fma(dq2, t348, dq1 * t344)),
+    );
+    let t29_f = fma(dq4, t354, fma(dq3, t352, fma(dq2, t349, dq1 * t345)));
+    let t30_f = fma(dq4, t355, fma(dq3, t353, fma(dq2, t350, dq1 * t346)));
+    let t31_f = fma(
+        -dq3,
+        fma(dq6, t353, fma(dq5, t352, t27_f)),
+        fma(
+            -dq2,
+            fma(dq6, t350, fma(dq5, t349, t26_f)),
+            fma(-dq1, fma(dq6, t346, t25_f), u[0]),
+        ),
+    );
+    let t447 = fma(
+        -dq6,
+        fma(dq5, t356, t30_f),
+        fma(
+            -dq5,
+            fma(
+                dq6,
+                t356,
+                fma(
+                    dq5,
+                    fma(
+                        p.d3 * p.m6 * p.r6z,
+                        t169,
+                        fma(
+                            t5,
+                            fma(
+                                t1,
+                                fma(
+                                    -p.a3 * p.m6 * p.r6z * t3,
+                                    t7,
+                                    -p.d4 * p.m6 * p.r6z * t2 * t7,
+                                ),
+                                t0
+                                    * fma(
+                                        -p.m6 * p.r6z * t7,
+                                        t187,
+                                        -p.d4 * p.m6 * p.r6z * t3 * t7,
+                                    ),
+                            ),
+                            t286,
+                        ),
+                    ),
+                    t29_f,
+                ),
+            ),
+            fma(-dq4, fma(dq6, t355, fma(dq5, t354, t28_f)), t31_f),
+        ),
+    );
+    let t32_f = fma(
+        dq5,
+        t359,
+        fma(dq4, t358, fma(dq3, t357, dq1 * fma(-0.5, t208, -0.5 * t207))),
+    );
+    let t33_f = fma(
+        dq3 * p.a2,
+        t123 - t212,
+        fma(0.5, t366, fma(dq1, t357, t362 + t365)),
+    );
+    let t34_f = fma(
+        dq4 * t7,
+        fma(t4, t202, -t119),
+        fma(dq3, t361, fma(dq2, t361, dq1 * t358)),
+    );
+    let t35_f = fma(dq4, t368, fma(dq3, t367, fma(dq2, t363, dq1 * t359)));
+    let t36_f = fma(
+        -dq2,
+        fma(dq5, t363, fma(0.5 * dq3 * p.a2, t328, t362)) + t365,
+        fma(
+            -dq1,
+            fma(dq6, t360, t32_f),
+            fma(
+                -p.g,
+                fma(t1, t123 - t124 + t163, t0 * (t114 + t132 + t133 + t198)),
+                u[1],
+            ),
+        ),
+    );
+    let t37_f = fma(
+        -dq5,
+        fma(
+            dq5,
+            fma(-p.m6 * p.r6z * t4 * t7, t42, fma(p.m6 * p.r6z * t6, t205, -t262)),
+            t35_f,
+        ) + t372,
+        fma(-dq4, fma(dq5, t368, t34_f) + t370, fma(-dq3, fma(dq5, t367, t33_f), t36_f)),
+    );
+    let t448 = fma(
+        -t424,
+        t447,
+        fma(-dq6, fma(dq1, t360, t373) + t374 + t375 + t376, t37_f),
+    );
+    let t38_f = fma(
+        dq5,
+        t379,
+        fma(
+            dq4,
+            t378,
+            fma(dq2, t377, dq1 * fma(-0.5, t211, fma(-0.5, t210, fma(-0.5, t209, t213)))),
+        ),
+    );
+    let t39_f = fma(dq3, t381, fma(dq2, t381, fma(dq1, t378, t370)));
+    let t40_f = fma(dq3, t384, fma(dq2, t383, fma(dq1, t379, t372)));
+    let t41_f = fma(
+        -dq2,
+        fma(dq5, t383, fma(dq1, t377, fma(-0.5, t366, t365)) + t382),
+        fma(-dq1, fma(dq6, t380, t38_f), fma(-p.g, fma(t0, t201, t279), u[2])),
+    );
+    let t42_f = fma(
+        -dq5,
+        fma(
+            dq5,
+            fma(-p.d4 * p.m6 * p.r6z * t4, t7, -t261 - t262),
+            fma(dq4, t385, t40_f),
+        ),
+        fma(
+            -dq4,
+            fma(dq5, t385, fma(dq4 * t7, t259, t39_f)),
+            fma(-dq3, fma(dq5, t384, t365 + t382), t41_f),
+        ),
+    );
+    let t449 = fma(
+        -t431,
+        t448,
+        fma(-t425, t447, fma(-dq6, fma(dq1, t380, t373 + t374 + t375 + t376), t42_f)),
+    );
+    let t43_f = fma(
+        dq5,
+        t388,
+        fma(
+            dq3,
+            t387,
+            fma(dq2, t386, dq1 * (fma(-0.5, t224, fma(-0.5, t223, -t221)) - t225)),
+        ),
+    );
+    let t44_f = fma(
+        dq5 * t6 * t8 * t9,
+        t64,
+        fma(dq3, t395, fma(dq2, t392, dq1 * t388)) + t396,
+    );
+    let t45_f = fma(0.5, t398, fma(dq3, t393, fma(dq2, t393, dq1 * t389)));
+    let t46_f = fma(
+        -dq2,
+        fma(
+            dq5,
+            t392,
+            fma(dq2, fma(-0.5, t220, fma(-0.5, t219, -t216)) - t221, dq1 * t386) + t391,
+        ) + t394,
+        fma(-dq1, fma(dq6, t389, t43_f), fma(-p.g * p.m6 * p.r6z * t5 * t7, t14, u[3])),
+    );
+    let t47_f = fma(
+        -dq5,
+        fma(dq6, t397, t44_f),
+        fma(
+            -dq4,
+            fma(0.5 * dq6 * t7 * t7, t244, dq5 * t6 * t7 * t54),
+            fma(-dq3, fma(dq5, t395, fma(dq2, t390, fma(dq1, t387, t391 + t394))), t46_f),
+        ),
+    );
+    let t48_f = fma(
+        -t432,
+        t448,
+        fma(-t426, t447, fma(-dq6, fma(dq5, t397, t45_f), t47_f)),
+    );
+    let t450 = fma(-t437, t449, t48_f);
+    let t49_f = fma(-0.5, t240, fma(-0.5, t239, fma(-0.5, t226, t236)));
+    let t50_f = fma(
+        dq4,
+        t401,
+        fma(dq3, t400, fma(dq2, t399, dq1 * fma(-0.5, t241, t49_f))),
+    );
+    let t51_f = fma(
+        dq3,
+        fma(-0.5, t233, t230) + t330,
+        fma(dq2, t403, fma(dq1, t400, t406)),
+    );
+    let t52_f = fma(dq3, t407, fma(dq2, t404, fma(dq1, t401, -t396)));
+    let t53_f = fma(dq4, t408, fma(dq3, t405, fma(dq2, t405, dq1 * t402)));
+    let t54_f = fma(
+        -dq2,
+        fma(
+            dq4,
+            t404,
+            fma(
+                dq3,
+                t403,
+                fma(dq2, fma(-0.5, t329, fma(-0.5, t233, t230)) + t330, dq1 * t399),
+            ),
+        ) + t406,
+        fma(-dq1, fma(dq6, t402, t50_f), fma(-p.g * p.m6 * p.r6z, t194, u[4])),
+    );
+    let t55_f = fma(
+        -dq5 * dq6,
+        t409,
+        fma(-dq4, fma(dq6, t408, t52_f), fma(-dq3, fma(dq4, t407, t51_f), t54_f)),
+    );
+    let t56_f = fma(
+        -t433,
+        t448,
+        fma(-t427, t447, fma(-dq6, fma(dq5, t409, t53_f), t55_f)),
+    );
+    let t451 = fma(-t442, t450, fma(-t438, t449, t56_f));
+    let t57_f = fma(
+        -t435 * t439,
+        t439,
+        fma(-t429 * t434, t434, fma(-t422 * t428, t428, p.i6zz)),
+    );
+    let t58_f = fma(
+        dq4,
+        t412,
+        fma(
+            dq3,
+            t411,
+            fma(dq2, t410, dq1 * fma(-0.5, t254, fma(-0.5, t253, -0.5 * t245))),
+        ),
+    );
+    let t59_f = fma(dq3, t417, fma(dq2, t417, fma(-0.5, t398, dq1 * t412)));
+    let t60_f = fma(dq4, t421, fma(dq3, t419, fma(dq2, t419, dq1 * t413)));
+    let t61_f = fma(
+        -dq3,
+        fma(dq1, t411, t415 + t416 + t418 + t420),
+        fma(
+            -dq2,
+            fma(dq1, t410, t415) + t416 + t418 + t420,
+            fma(-dq1, fma(dq5, t413, t58_f), u[5]),
+        ),
+    );
+    let t62_f = fma(
+        -t428,
+        t447,
+        fma(-dq5, fma(dq5, t242 - t243, t60_f), fma(-dq4, fma(dq5, t421, t59_f), t61_f)),
+    );
+    let t63_f = fma(-t443, t450, fma(-t439, t449, fma(-t434, t448, t62_f)));
+    let t452 = (1.0 / fma(-t444 * t446, t446, fma(-t440 * t443, t443, t57_f)))
+        * fma(-t446, t451, t63_f);
+    let t453 = fma(-t446, t452, t445 * t451);
+    let t454 = fma(-t443, t452, fma(-t442, t453, t441 * t450));
+    let t455 = fma(-t439, t452, fma(-t438, t453, fma(-t437, t454, t436 * t449)));
+    let t64_f = fma(-t433, t453, fma(-t432, t454, fma(-t431, t455, t430 * t448)));
+    let t456 = fma(-t434, t452, t64_f);
+    let t65_f = fma(-t426, t454, fma(-t425, t455, fma(-t424, t456, t423 * t447)));
     [
         dq1,
         dq2,
@@ -3134,8 +4978,7 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         dq4,
         dq5,
         dq6,
-        t423 * t447 - t424 * t456 - t425 * t455 - t426 * t454 - t427 * t453
-            - t428 * t452,
+        fma(-t428, t452, fma(-t427, t453, t65_f)),
         t456,
         t455,
         t454,
@@ -3267,7 +5110,7 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t28 = t0 * t19;
     let t29 = t1 * t25;
     let t30 = t0 * t22;
-    let t31 = t1 * t16 + t30;
+    let t31 = fma(t1, t16, t30);
     let t32 = t1 * t19;
     let t33 = t0 * t25;
     let t34 = t32 + t33;
@@ -3292,15 +5135,15 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t53 = p.i5xx - p.i5zz - p.i6zz + t49 + t50 + t52;
     let t54 = t7 * t53;
     let t55 = t7 * t7 * t53;
-    let t56 = 2.0 * t47 - 1.0;
+    let t56 = fma(2.0, t47, -1.0);
     let t57 = p.i6xx * t56;
-    let t58 = 1.0 - 2.0 * t47;
+    let t58 = fma(-2.0, t47, 1.0);
     let t59 = p.i6yy * t58;
     let t60 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t57 + t59;
     let t61 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t55 + t57 + t59;
     let t62 = t5 * t61;
     let t63 = p.i6yy - p.i6xx;
-    let t64 = t62 + 2.0 * t4 * t6 * t8 * t9 * t63;
+    let t64 = fma(2.0 * t4 * t6 * t8 * t9, t63, t62);
     let t65 = t5 * t64;
     let t66 = p.i6xx * (t47 - 1.0);
     let t67 = p.i5zz - p.i5xx + p.i6zz - t49 - t50 + t66;
@@ -3311,17 +5154,21 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t72 = -p.m3 - p.m4 - p.m5 - p.m6;
     let t73 = p.a3 * t72;
     let t74 = p.m3 * p.r3x;
-    let t75 = p.a3 * (t73 - 2.0 * t74);
+    let t75 = p.a3 * fma(-2.0, t74, t73);
     let t76 = p.m4 + p.m5 + p.m6;
     let t77 = p.d4 * t76;
     let t78 = p.m4 * p.r4y;
     let t79 = p.m6 * p.r6z * t6;
-    let t80 = p.d4 * (t77 + 2.0 * t78 + 2.0 * t79);
+    let t80 = p.d4 * fma(2.0, t79, fma(2.0, t78, t77));
     let t81 = p.r3x * p.r3x;
     let t82 = p.m3 * (t38 - t81);
     let t83 = p.m4 * p.r4y * p.r4y;
-    let t84 = p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t49 + t50
-        + t52 + t65 + 2.0 * t71 + t75 + t80 + t82 + t83;
+    let t84 = fma(
+        2.0,
+        t71,
+        p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t49 + t50 + t52
+            + t65,
+    ) + t75 + t80 + t82 + t83;
     let t85 = t2 * t84;
     let t86 = t6 * t67;
     let t87 = p.d4 * p.m6 * p.r6z;
@@ -3333,33 +5180,58 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t93 = p.m3 * p.r3z;
     let t94 = t77 + t78 + t79 + t93;
     let t95 = p.m3 * p.r3x * p.r3z;
-    let t96 = t7 * t92 + p.a3 * t94 + t95;
+    let t96 = fma(p.a3, t94, t7 * t92) + t95;
     let t97 = t3 * t96;
     let t98 = p.m6 * p.r6z * t4 * t7;
     let t99 = t73 - t74 + t98;
-    let t100 = t85 + 2.0 * t97 + p.a2 * t99;
-    let t101 = p.i4xx - p.i4zz + p.i5xx - p.i5yy + t7 * t7 * t67 + p.i6xx * t58
-        + p.i6yy * t56;
+    let t100 = fma(p.a2, t99, fma(2.0, t97, t85));
+    let t101 = fma(
+        p.i6yy,
+        t56,
+        fma(p.i6xx, t58, fma(t7 * t7, t67, p.i4xx - p.i4zz + p.i5xx - p.i5yy)),
+    );
     let t102 = t4 * t6 * t8 * t9 * t90;
-    let t103 = t5 * t101 + 2.0 * t102;
+    let t103 = fma(2.0, t102, t5 * t101);
     let t104 = t5 * t103;
     let t105 = t54 - t69;
     let t106 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
     let t107 = p.d4 * (-p.m4 - p.m5 - p.m6);
-    let t108 = p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t49 - t50
-        + t66 - t83 + t104 + 2.0 * t7 * t105 + p.a3 * (2.0 * t74 + t106)
-        + p.d4 * (t107 - 2.0 * t78 - 2.0 * t79) + p.m3 * (t81 - t38);
+    let t0_f = fma(
+        p.d4,
+        fma(-2.0, t79, fma(-2.0, t78, t107)),
+        fma(
+            p.a3,
+            fma(2.0, t74, t106),
+            fma(
+                2.0 * t7,
+                t105,
+                p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t49 - t50
+                    + t66 - t83 + t104,
+            ),
+        ),
+    );
+    let t108 = fma(p.m3, t81 - t38, t0_f);
     let t109 = t2 * t96;
-    let t110 = t3 * t108 + 2.0 * t109 + p.a2 * t94;
-    let t111 = t0 * t100 + t1 * t110;
+    let t110 = fma(p.a2, t94, fma(2.0, t109, t3 * t108));
+    let t111 = fma(t1, t110, t0 * t100);
     let t112 = t2 * t99;
     let t113 = p.m2 * p.r2x;
     let t114 = p.r2x * p.r2x;
-    let t115 = p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
-        - p.i6zz + t49 + t50 + t52 + t65 + 2.0 * t71 + t75 + t80 + t82 + t83
-        + p.a2 * (2.0 * t112 + p.a2 * (-p.m2 - p.m3 - p.m4 - p.m5 - p.m6) - 2.0 * t113)
-        + p.m2 * (t35 - t114);
-    let t116 = t87 + t6 * t53;
+    let t115 = fma(
+        p.m2,
+        t35 - t114,
+        fma(
+            p.a2,
+            fma(-2.0, t113, fma(p.a2, -p.m2 - p.m3 - p.m4 - p.m5 - p.m6, 2.0 * t112)),
+            fma(
+                2.0,
+                t71,
+                p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
+                    - p.i6zz + t49 + t50 + t52 + t65,
+            ) + t75 + t80 + t82 + t83,
+        ),
+    );
+    let t116 = fma(t6, t53, t87);
     let t117 = t4 * t116;
     let t118 = t5 * t8 * t9 * t63;
     let t119 = t117 + t118;
@@ -3367,258 +5239,383 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t121 = t107 - t78 - t79 - t93;
     let t122 = t2 * t121;
     let t123 = p.a3 * t121;
-    let t124 = t120 - t95 + p.a2 * (t122 - p.m2 * p.r2y) + t123 - p.m2 * p.r2x * p.r2y;
-    let t125 = 2.0 * t3 * t111 + t1 * t115 + 2.0 * t0 * t124;
+    let t124 = fma(
+        -p.m2 * p.r2x,
+        p.r2y,
+        fma(p.a2, fma(-p.m2, p.r2y, t122), t120 - t95) + t123,
+    );
+    let t125 = fma(2.0 * t0, t124, fma(t1, t115, 2.0 * t3 * t111));
     let t126 = t3 * t84;
     let t127 = t120 - t95 + t123;
-    let t128 = t126 + 2.0 * t2 * t127 + 2.0 * p.a2 * t121;
+    let t128 = fma(2.0 * p.a2, t121, fma(2.0 * t2, t127, t126));
     let t129 = t74 - t98 + t106;
     let t130 = t2 * t129;
     let t131 = p.a2 * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6);
     let t132 = p.m6 * p.r6z * (t39 - t40);
-    let t133 = t54 + 2.0 * t132;
+    let t133 = fma(2.0, t132, t54);
     let t134 = t4 * t61;
     let t135 = t5 * t6 * t8 * t9 * t90;
-    let t136 = t134 - t48 + 2.0 * t135;
-    let t137 = t6 * t8 * t9 * t63 + t5 * t136 + p.d3 * t99 + p.m3 * p.r3y * t37;
+    let t136 = fma(2.0, t135, t134 - t48);
+    let t137 = fma(p.m3 * p.r3y, t37, fma(p.d3, t99, fma(t5, t136, t6 * t8 * t9 * t63)));
     let t138 = t2 * t137;
     let t139 = t5 * t116;
     let t140 = t4 * t8 * t9 * t90;
     let t141 = t139 + t140;
     let t142 = p.m3 * p.r3y * p.r3z;
-    let t143 = t7 * t141 + p.d3 * t94 - t142;
-    let t144 = t138 + t3 * t143
-        + p.a2 * (p.d3 * t72 - p.m2 * p.r2z + p.m3 * p.r3y - p.m6 * p.r6z * t5 * t7)
-        - p.m2 * p.r2x * p.r2z;
+    let t143 = fma(p.d3, t94, t7 * t141) - t142;
+    let t144 = fma(
+        -p.m2 * p.r2x,
+        p.r2z,
+        fma(
+            p.a2,
+            fma(-p.m6 * p.r6z * t5, t7, fma(p.m3, p.r3y, fma(-p.m2, p.r2z, p.d3 * t72))),
+            fma(t3, t143, t138),
+        ),
+    );
     let t145 = t3 * t137;
     let t146 = t5 * t88;
     let t147 = t4 * t8 * t9 * t63;
     let t148 = t146 + t147;
     let t149 = t7 * t148;
-    let t150 = t142 + t149 + p.d3 * t121;
-    let t151 = t145 + t2 * t150 - p.m2 * p.r2y * p.r2z;
-    let t152 = t4 * t7 * t53 - p.a3 * p.m6 * p.r6z;
+    let t150 = fma(p.d3, t121, t142 + t149);
+    let t151 = fma(-p.m2 * p.r2y, p.r2z, fma(t2, t150, t145));
+    let t152 = fma(-p.a3 * p.m6, p.r6z, t4 * t7 * t53);
     let t153 = t3 * t152;
-    let t154 = t2 * t88 + t153;
+    let t154 = fma(t2, t88, t153);
     let t155 = t2 * t152;
-    let t156 = t155 + t3 * t116;
-    let t157 = t0 * t154 + t1 * t156;
-    let t158 = t0 * t3 * t60 + t1 * t2 * t60;
-    let t159 = p.i6xx * (t12 + t13) + p.i6yy * (-t12 - t13);
-    let t160 = t7 * t157 + t4 * t158 + 2.0 * t5 * t6 * t8 * t9 * t159;
+    let t156 = fma(t3, t116, t155);
+    let t157 = fma(t1, t156, t0 * t154);
+    let t158 = fma(t1 * t2, t60, t0 * t3 * t60);
+    let t159 = fma(p.i6yy, -t12 - t13, p.i6xx * (t12 + t13));
+    let t160 = fma(2.0 * t5 * t6 * t8 * t9, t159, fma(t4, t158, t7 * t157));
     let t161 = t3 * t99;
     let t162 = t122 + t161;
-    let t163 = t112 + t3 * t94;
+    let t163 = fma(t3, t94, t112);
     let t164 = t23 - t24;
-    let t165 = t28 + t1 * t164;
+    let t165 = fma(t1, t164, t28);
     let t166 = t17 + t18;
-    let t167 = t29 + t0 * t166;
-    let t168 = p.i6xx * t165 + p.i6yy * t167;
+    let t167 = fma(t0, t166, t29);
+    let t168 = fma(p.i6yy, t167, p.i6xx * t165);
     let t169 = t3 * t37;
     let t170 = p.r3z * t2;
     let t171 = t169 + t170;
-    let t172 = t2 * t37 - p.r3z * t3;
+    let t172 = fma(-p.r3z, t3, t2 * t37);
     let t173 = t3 * t119;
     let t174 = t54 + t132;
-    let t175 = t173 + t2 * t174 - p.a2 * p.m6 * p.r6z * t4;
+    let t175 = fma(-p.a2 * p.m6 * p.r6z, t4, fma(t2, t174, t173));
     let t176 = t2 * t119;
-    let t177 = t68 + p.m6 * p.r6z * (t40 - t39);
-    let t178 = t176 + t3 * t177;
-    let t179 = t0 * t175 + t1 * t178;
+    let t177 = fma(p.m6 * p.r6z, t40 - t39, t68);
+    let t178 = fma(t3, t177, t176);
+    let t179 = fma(t1, t178, t0 * t175);
     let t180 = p.i4yy + p.i5zz + p.i6zz;
     let t181 = -p.i4yy - p.i5zz - p.i6zz;
     let t182 = p.i6yy * t51;
-    let t183 = p.i5yy + t46 + p.m6 * p.r6z * (p.r6z + p.d4 * t6) + t182;
+    let t183 = fma(p.m6 * p.r6z, fma(p.d4, t6, p.r6z), p.i5yy + t46) + t182;
     let t184 = t3 * t183;
-    let t185 = -p.a2 - p.a3 * t2;
-    let t186 = t184 + p.m6 * p.r6z * t6 * t185;
-    let t187 = t2 * t183 + p.a3 * p.m6 * p.r6z * t3 * t6;
-    let t188 = t0 * t186 + t1 * t187;
+    let t185 = fma(-p.a3, t2, -p.a2);
+    let t186 = fma(p.m6 * p.r6z * t6, t185, t184);
+    let t187 = fma(p.a3 * p.m6 * p.r6z * t3, t6, t2 * t183);
+    let t188 = fma(t1, t187, t0 * t186);
     let t189 = -t20 - t21;
     let t190 = t15 - t14;
     let t191 = t1 * t190;
-    let t192 = t0 * t189 + t191;
-    let t193 = p.i6xx * t192 + p.i6yy * t31;
+    let t192 = fma(t0, t189, t191);
+    let t193 = fma(p.i6yy, t31, p.i6xx * t192);
     let t194 = t0 * t190;
     let t195 = t27 + t194;
     let t196 = t3 * t121;
-    let t197 = p.a3 * (2.0 * t74 - 2.0 * t98 + t106);
+    let t197 = p.a3 * (fma(-2.0, t98, 2.0 * t74) + t106);
     let t198 = p.m3 * (t38 + t81);
-    let t199 = t86 + p.m6 * p.r6z * (t36 - p.d4);
-    let t200 = t147 + t5 * t199;
-    let t201 = p.i5yy + t46 + t182 + p.m6 * p.r6z * (p.r6z + t6 * t41);
-    let t202 = -p.a3 - p.a2 * t2;
+    let t199 = fma(p.m6 * p.r6z, t36 - p.d4, t86);
+    let t200 = fma(t5, t199, t147);
+    let t201 = fma(p.m6 * p.r6z, fma(t6, t41, p.r6z), p.i5yy + t46 + t182);
+    let t202 = fma(-p.a2, t2, -p.a3);
     let t203 = t7 * t8 * t9 * t63;
     let t204 = t0 * t125;
-    let t205 = t1 * (2.0 * t3 * (t0 * t110 - t1 * t100) + t0 * t115 - 2.0 * t1 * t124);
+    let t205 = t1
+        * fma(-2.0 * t1, t124, fma(t0, t115, 2.0 * t3 * fma(-t1, t100, t0 * t110)));
     let t206 = t1
-        * (2.0 * t2 * t111
-            + 2.0 * t3 * (t0 * (2.0 * t109 - t126) + t1 * (t2 * t108 - 2.0 * t97))
-            - 2.0 * p.a2 * t1 * t3 * t99 - 2.0 * p.a2 * t0 * t3 * t121);
+        * fma(
+            -2.0 * p.a2 * t0 * t3,
+            t121,
+            fma(
+                -2.0 * p.a2 * t1 * t3,
+                t99,
+                fma(
+                    2.0 * t3,
+                    fma(t1, fma(-2.0, t97, t2 * t108), t0 * fma(2.0, t109, -t126)),
+                    2.0 * t2 * t111,
+                ),
+            ),
+        );
     let t207 = t2 * t128;
-    let t208 = t3 * (t85 - 2.0 * t3 * t127);
+    let t208 = t3 * fma(-2.0 * t3, t127, t85);
     let t209 = t3 * t129;
     let t210 = p.a2 * t3 * t129;
     let t211 = t4 * t64;
-    let t212 = t5 * (t134 - 2.0 * t5 * t6 * t8 * t9 * t63);
+    let t212 = t5 * fma(-2.0 * t5 * t6 * t8 * t9, t63, t134);
     let t213 = p.a3 * p.m6 * p.r6z * t5 * t7;
-    let t214 = t211 + t212 - 2.0 * t213;
+    let t214 = fma(-2.0, t213, t211 + t212);
     let t215 = t140 - t146;
     let t216 = t4 * t103;
-    let t217 = t5 * (t4 * t101 - 2.0 * t135);
+    let t217 = t5 * fma(-2.0, t135, t4 * t101);
     let t218 = p.a2 * p.m6 * p.r6z * t2 * t5 * t7;
     let t219 = t147 - t139;
     let t220 = t1
-        * (2.0 * t3
-            * (t0 * (t2 * t214 + 2.0 * t3 * t7 * t215 - p.a2 * p.m6 * p.r6z * t5 * t7)
-                + t1 * (t3 * (2.0 * t213 + t216 + t217) + 2.0 * t2 * t7 * t215))
-            + t1 * (t211 + t212 - 2.0 * t213 - 2.0 * t218) + 2.0 * t0 * t7 * t219);
-    let t221 = t3 * (t3 * t214 + 2.0 * t2 * t7 * t219);
+        * fma(
+            2.0 * t0 * t7,
+            t219,
+            fma(
+                t1,
+                fma(-2.0, t218, fma(-2.0, t213, t211 + t212)),
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(2.0 * t2 * t7, t215, t3 * (fma(2.0, t213, t216) + t217)),
+                        t0
+                            * fma(
+                                -p.a2 * p.m6 * p.r6z * t5,
+                                t7,
+                                fma(2.0 * t3 * t7, t215, t2 * t214),
+                            ),
+                    ),
+            ),
+        );
+    let t221 = t3 * fma(2.0 * t2 * t7, t219, t3 * t214);
     let t222 = p.m6 * p.r6z * t7 * t44;
     let t223 = t6 * t7 * t53;
-    let t224 = t5 * (2.0 * t5 * t6 * t7 * t53 - 2.0 * t4 * t7 * t8 * t9 * t63);
+    let t224 = t5 * fma(-2.0 * t4 * t7 * t8 * t9, t63, 2.0 * t5 * t6 * t7 * t53);
     let t225 = t6 * t70;
     let t226 = t6 * t7 * t67;
     let t227 = p.d4 * p.m6 * p.r6z * t7;
-    let t228 = t224 + 2.0 * t225 + 2.0 * t226 - 2.0 * t227;
-    let t229 = t6 * t92 - t48 - t4 * t7 * t7 * t67;
-    let t230 = t5 * (2.0 * t5 * t6 * t7 * t67 - 2.0 * t4 * t7 * t8 * t9 * t90);
+    let t228 = fma(-2.0, t227, fma(2.0, t226, fma(2.0, t225, t224)));
+    let t229 = fma(-t4 * t7 * t7, t67, fma(t6, t92, -t48));
+    let t230 = t5 * fma(-2.0 * t4 * t7 * t8 * t9, t90, 2.0 * t5 * t6 * t7 * t67);
     let t231 = p.a2 * p.m6 * p.r6z * t7;
     let t232 = p.m6 * p.r6z * t2 * t4 * t6;
     let t233 = p.a2 * p.m6 * p.r6z * t2 * t4 * t6;
     let t234 = t6 * t119;
     let t235 = t4 * t7 * t7 * t53;
+    let t1_f = fma(-2.0, t227, fma(2.0, t226, fma(2.0, t225, t224)));
     let t236 = t1
-        * (2.0 * t3
-            * (t0 * (t2 * t228 + 2.0 * t3 * t229 + p.a2 * p.m6 * p.r6z * t4 * t6)
-                + t1
-                    * (t3 * (2.0 * t223 + 2.0 * t227 + t230 + 2.0 * t6 * t105)
-                        + 2.0 * t2 * t229 - t231))
-            + t1 * (t224 + 2.0 * t225 + 2.0 * t226 - 2.0 * t227 + 2.0 * t233)
-            + 2.0 * t0 * (t48 + t234 - t235 + p.a2 * p.m6 * p.r6z * t2 * t7));
-    let t237 = t3 * (2.0 * t231 + t3 * t228 + 2.0 * t2 * (t48 + t234 - t235));
+        * fma(
+            2.0 * t0,
+            fma(p.a2 * p.m6 * p.r6z * t2, t7, t48 + t234 - t235),
+            fma(
+                t1,
+                fma(2.0, t233, t1_f),
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(
+                            2.0 * t2,
+                            t229,
+                            t3 * fma(2.0 * t6, t105, fma(2.0, t227, 2.0 * t223) + t230),
+                        ) - t231,
+                        t0
+                            * fma(
+                                p.a2 * p.m6 * p.r6z * t4,
+                                t6,
+                                fma(2.0 * t3, t229, t2 * t228),
+                            ),
+                    ),
+            ),
+        );
+    let t237 = t3 * fma(2.0 * t2, t48 + t234 - t235, fma(t3, t228, 2.0 * t231));
     let t238 = t6 * t133;
     let t239 = p.i6yy * t8 * t9;
     let t240 = p.i6xx * t8 * t9;
-    let t241 = 2.0 * t239 - 2.0 * t240;
+    let t241 = fma(-2.0, t240, 2.0 * t239);
     let t242 = t7 * t7 * t241;
-    let t243 = 4.0 * t240 - 4.0 * t239 + t242;
-    let t244 = 2.0 * t240 - 2.0 * t239;
+    let t243 = fma(-4.0, t239, 4.0 * t240) + t242;
+    let t244 = fma(-2.0, t239, 2.0 * t240);
     let t245 = t7 * t7 * t244;
-    let t246 = 2.0 * t239 - 2.0 * t240
-        + t5
-            * (t5 * t243 - 2.0 * t4 * t6 * t9 * t9 * t63 + 2.0 * t4 * t6 * t8 * t8 * t63)
-        + 2.0 * t245;
-    let t247 = t4 * t6 * t244 - t5 * t9 * t9 * t90 + t5 * t8 * t8 * t90;
+    let t246 = fma(
+        2.0,
+        t245,
+        fma(
+            t5,
+            fma(
+                2.0 * t4 * t6 * t8 * t8,
+                t63,
+                fma(-2.0 * t4 * t6 * t9 * t9, t63, t5 * t243),
+            ),
+            fma(-2.0, t240, 2.0 * t239),
+        ),
+    );
+    let t247 = fma(t5 * t8 * t8, t90, fma(-t5 * t9 * t9, t90, t4 * t6 * t244));
     let t248 = t5
-        * (t5 * (4.0 * t239 - 4.0 * t240 + t245) - 2.0 * t4 * t6 * t9 * t9 * t90
-            + 2.0 * t4 * t6 * t8 * t8 * t90);
-    let t249 = t4 * t6 * t241 - t5 * t9 * t9 * t63 + t5 * t8 * t8 * t63;
+        * fma(
+            2.0 * t4 * t6 * t8 * t8,
+            t90,
+            fma(-2.0 * t4 * t6 * t9 * t9, t90, t5 * (fma(-4.0, t240, 4.0 * t239) + t245)),
+        );
+    let t249 = fma(t5 * t8 * t8, t63, fma(-t5 * t9 * t9, t63, t4 * t6 * t241));
     let t250 = t1
-        * (2.0 * t3
-            * (t0 * (t2 * t246 + 2.0 * t3 * t7 * t247)
-                + t1
-                    * (t3 * (2.0 * t240 - 2.0 * t239 + 2.0 * t242 + t248)
-                        + 2.0 * t2 * t7 * t247)) + t1 * t246 + 2.0 * t0 * t7 * t249);
-    let t251 = t3 * (t3 * t246 + 2.0 * t2 * t7 * t249);
-    let t252 = t1 * (t2 * t143 - t145);
-    let t253 = t0 * (t138 - t3 * t150);
-    let t254 = t4 * t136 + t5 * (2.0 * t102 - t62) - p.d3 * p.m6 * p.r6z * t5 * t7;
-    let t255 = t1 * (t2 * t254 + t3 * t7 * (t117 - t91) - p.a2 * p.m6 * p.r6z * t4 * t7);
+        * fma(
+            2.0 * t0 * t7,
+            t249,
+            fma(
+                t1,
+                t246,
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(
+                            2.0 * t2 * t7,
+                            t247,
+                            t3 * (fma(2.0, t242, fma(-2.0, t239, 2.0 * t240)) + t248),
+                        ),
+                        t0 * fma(2.0 * t3 * t7, t247, t2 * t246),
+                    ),
+            ),
+        );
+    let t251 = t3 * fma(2.0 * t2 * t7, t249, t3 * t246);
+    let t252 = t1 * fma(t2, t143, -t145);
+    let t253 = t0 * fma(-t3, t150, t138);
+    let t254 = fma(
+        -p.d3 * p.m6 * p.r6z * t5,
+        t7,
+        fma(t5, fma(2.0, t102, -t62), t4 * t136),
+    );
+    let t255 = t1
+        * fma(-p.a2 * p.m6 * p.r6z * t4, t7, fma(t3 * t7, t117 - t91, t2 * t254));
     let t256 = t89 - t118;
-    let t257 = t0 * (t3 * t254 + t2 * t7 * t256);
+    let t257 = t0 * fma(t2 * t7, t256, t3 * t254);
     let t258 = p.a3 * p.m6 * p.r6z * t6;
     let t259 = t5 * t7 * t8 * t9 * t90;
-    let t260 = t5 * (2.0 * t4 * t6 * t7 * t53 - t258 - 2.0 * t259) - t203
-        + p.d3 * p.m6 * p.r6z * t4 * t6;
+    let t260 = fma(
+        p.d3 * p.m6 * p.r6z * t4,
+        t6,
+        fma(t5, fma(-2.0, t259, fma(2.0 * t4 * t6 * t7, t53, -t258)), -t203),
+    );
     let t261 = p.d3 * p.m6 * p.r6z * t7;
     let t262 = t1
-        * (t2 * t260 + t3 * (t6 * t141 - t5 * t7 * t7 * t53 - t261)
-            - p.a2 * p.m6 * p.r6z * t5 * t6);
+        * fma(
+            -p.a2 * p.m6 * p.r6z * t5,
+            t6,
+            fma(t3, fma(-t5 * t7 * t7, t53, t6 * t141) - t261, t2 * t260),
+        );
     let t263 = t6 * t148;
     let t264 = t5 * t7 * t7 * t67;
-    let t265 = t0 * (t3 * t260 + t2 * (t261 + t263 - t264));
+    let t265 = t0 * fma(t2, t261 + t263 - t264, t3 * t260);
     let t266 = t5 * t6 * t9 * t9 * t90;
     let t267 = t5 * t6 * t8 * t8 * t90;
-    let t268 = t6 * t8 * t8 * t63 - t6 * t9 * t9 * t63
-        + t5 * (t4 * t243 - 2.0 * t266 + 2.0 * t267);
+    let t268 = fma(
+        t5,
+        fma(2.0, t267, fma(-2.0, t266, t4 * t243)),
+        fma(-t6 * t9 * t9, t63, t6 * t8 * t8 * t63),
+    );
     let t269 = t1
-        * (t2 * t268
-            + t3 * t7 * (t5 * t6 * t241 - t4 * t9 * t9 * t90 + t4 * t8 * t8 * t90));
-    let t270 = t5 * t6 * t244 - t4 * t9 * t9 * t63 + t4 * t8 * t8 * t63;
+        * fma(
+            t3 * t7,
+            fma(t4 * t8 * t8, t90, fma(-t4 * t9 * t9, t90, t5 * t6 * t241)),
+            t2 * t268,
+        );
+    let t270 = fma(t4 * t8 * t8, t63, fma(-t4 * t9 * t9, t63, t5 * t6 * t244));
     let t271 = t7 * t270;
-    let t272 = t0 * (t3 * t268 + t2 * t7 * t270);
-    let t273 = t4 * (t0 * t2 * t60 - t1 * t3 * t60);
-    let t274 = t5 * t6 * t8 * t9 * (p.i6xx * (t10 - t11) + p.i6yy * (t11 - t10));
-    let t275 = t5 * (t7 * (t0 * t156 - t1 * t154) + t273 + 2.0 * t274);
-    let t276 = p.d3 * (t0 * t163 - t1 * t162);
+    let t272 = t0 * fma(t2 * t7, t270, t3 * t268);
+    let t273 = t4 * fma(-t1 * t3, t60, t0 * t2 * t60);
+    let t274 = t5 * t6 * t8 * t9 * fma(p.i6yy, t11 - t10, p.i6xx * (t10 - t11));
+    let t275 = t5 * fma(2.0, t274, fma(t7, fma(-t1, t154, t0 * t156), t273));
+    let t276 = p.d3 * fma(-t1, t162, t0 * t163);
     let t277 = t0 * t164;
     let t278 = t1 * t166;
-    let t279 = t8 * t9 * (p.i6xx * (t277 - t32) + p.i6yy * (t33 - t278));
+    let t279 = t8 * t9 * fma(p.i6yy, t33 - t278, p.i6xx * (t277 - t32));
     let t280 = t0 * t172;
-    let t281 = p.m3 * p.r3y * (t280 - t1 * t171);
-    let t282 = t8 * t9 * (p.i6xx * (t277 + t278) + p.i6yy * t34);
+    let t281 = p.m3 * p.r3y * fma(-t1, t171, t280);
+    let t282 = t8 * t9 * fma(p.i6yy, t34, p.i6xx * (t277 + t278));
     let t283 = t4 * t160;
     let t284 = t5
-        * (t7 * (-t0 * t3 * t5 * t7 * t53 - t1 * t2 * t5 * t7 * t53) - t5 * t158
-            + 2.0 * t4 * t6 * t8 * t9 * t159);
+        * fma(
+            2.0 * t4 * t6 * t8 * t9,
+            t159,
+            fma(-t5, t158, t7 * fma(-t1 * t2 * t5 * t7, t53, -t0 * t3 * t5 * t7 * t53)),
+        );
     let t285 = p.d3
-        * (-p.m6 * p.r6z * t0 * t3 * t5 * t7 - p.m6 * p.r6z * t1 * t2 * t5 * t7);
+        * fma(-p.m6 * p.r6z * t1 * t2 * t5, t7, -p.m6 * p.r6z * t0 * t3 * t5 * t7);
     let t286 = t0 * t2 * t5 * t7;
     let t287 = t1 * t3 * t5 * t7;
-    let t288 = t8 * t9 * (p.i6xx * (t286 - t287) + p.i6yy * (t287 - t286));
+    let t288 = t8 * t9 * fma(p.i6yy, t287 - t286, p.i6xx * (t286 - t287));
     let t289 = t5
-        * (t6 * t157
-            + t7
-                * (t0 * (t3 * t4 * t6 * t53 - t2 * t7 * t67)
-                    + t1 * (t2 * t4 * t6 * t53 - t3 * t7 * t53))
-            - 2.0 * t5 * t7 * t8 * t9 * t159);
+        * fma(
+            -2.0 * t5 * t7 * t8 * t9,
+            t159,
+            fma(
+                t7,
+                fma(
+                    t1,
+                    fma(-t3 * t7, t53, t2 * t4 * t6 * t53),
+                    t0 * fma(-t2 * t7, t67, t3 * t4 * t6 * t53),
+                ),
+                t6 * t157,
+            ),
+        );
     let t290 = p.m6 * p.r6z * t3 * t7;
     let t291 = p.d3
-        * (t0 * (p.m6 * p.r6z * t2 * t7 + p.m6 * p.r6z * t3 * t4 * t6)
-            + t1 * (t232 - t290));
+        * fma(
+            t1,
+            t232 - t290,
+            t0 * fma(p.m6 * p.r6z * t3 * t4, t6, p.m6 * p.r6z * t2 * t7),
+        );
     let t292 = t1 * t189;
-    let t293 = 4.0 * t240 - 4.0 * t239;
+    let t293 = fma(-4.0, t239, 4.0 * t240);
     let t294 = t5
-        * (t7
-            * (t0 * (t2 * t6 * t244 + t3 * t4 * t7 * t241)
-                + t1 * (t2 * t4 * t7 * t241 + t3 * t6 * t241))
-            + t4 * (t0 * t3 * t293 + t1 * t2 * t293) - 2.0 * t5 * t6 * t9 * t9 * t159
-            + 2.0 * t5 * t6 * t8 * t8 * t159);
+        * fma(
+            2.0 * t5 * t6 * t8 * t8,
+            t159,
+            fma(
+                -2.0 * t5 * t6 * t9 * t9,
+                t159,
+                fma(
+                    t4,
+                    fma(t1 * t2, t293, t0 * t3 * t293),
+                    t7
+                        * fma(
+                            t1,
+                            fma(t3 * t6, t241, t2 * t4 * t7 * t241),
+                            t0 * fma(t3 * t4 * t7, t241, t2 * t6 * t244),
+                        ),
+                ),
+            ),
+        );
     let t295 = t9 * t9 * t168;
     let t296 = t8 * t8 * t168;
-    let t297 = t7 * (t0 * t178 - t1 * t175);
+    let t297 = t7 * fma(-t1, t175, t0 * t178);
     let t298 = t1 * t2 * t180;
     let t299 = t0 * t3 * t181;
-    let t300 = t7 * (t0 * (t176 - t3 * t174) + t1 * (t2 * t177 - t173));
+    let t300 = t7 * fma(t1, fma(t2, t177, -t173), t0 * fma(-t3, t174, t176));
     let t301 = t0 * t3 * t180;
     let t302 = t1 * t2 * t181;
     let t303 = t6 * t179;
     let t304 = t7
-        * (t0 * (t2 * t6 * t53 - t3 * t4 * t7 * t53)
-            + t1 * (t3 * t6 * t67 - t2 * t4 * t7 * t53));
+        * fma(
+            t1,
+            fma(-t2 * t4 * t7, t53, t3 * t6 * t67),
+            t0 * fma(-t3 * t4 * t7, t53, t2 * t6 * t53),
+        );
     let t305 = t7
-        * (t0 * (t3 * t249 + t2 * t7 * t241) + t1 * (t2 * t249 + t3 * t7 * t244));
+        * fma(t1, fma(t3 * t7, t244, t2 * t249), t0 * fma(t2 * t7, t241, t3 * t249));
     let t306 = t0 * t187;
-    let t307 = t5 * (t306 - t1 * t186);
-    let t308 = t8 * t9 * (p.i6xx * (t194 - t292) + p.i6yy * (t26 - t27));
+    let t307 = t5 * fma(-t1, t186, t306);
+    let t308 = t8 * t9 * fma(p.i6yy, t26 - t27, p.i6xx * (t194 - t292));
     let t309 = p.d3 * p.m6 * p.r6z * (t30 - t191);
-    let t310 = t5 * (t306 + t1 * (p.a3 * p.m6 * p.r6z * t2 * t6 - t184));
+    let t310 = t5 * fma(t1, fma(p.a3 * p.m6 * p.r6z * t2, t6, -t184), t306);
     let t311 = p.d3 * p.m6 * p.r6z * t31;
     let t312 = t4 * t188;
     let t313 = t0 * t3 * t5 * t6;
     let t314 = t1 * t2 * t5 * t6;
-    let t315 = t8 * t9 * (p.i6xx * (t313 + t314) + p.i6yy * (-t313 - t314));
-    let t316 = p.d3 * p.m6 * p.r6z * (t0 * t2 * t5 * t6 - t1 * t3 * t5 * t6);
-    let t317 = t5 * (t0 * t3 * t244 + t1 * t2 * t244);
+    let t315 = t8 * t9 * fma(p.i6yy, -t313 - t314, p.i6xx * (t313 + t314));
+    let t316 = p.d3 * p.m6 * p.r6z * fma(-t1 * t3 * t5, t6, t0 * t2 * t5 * t6);
+    let t317 = t5 * fma(t1 * t2, t244, t0 * t3 * t244);
     let t318 = t9 * t9 * t193;
     let t319 = t8 * t8 * t193;
     let t320 = p.i6zz * (t28 - t29);
     let t321 = p.i6zz * t165;
-    let t322 = p.i6zz * (t1 * t2 * t5 * t7 + t0 * t3 * t5 * t7);
+    let t322 = p.i6zz * fma(t0 * t3 * t5, t7, t1 * t2 * t5 * t7);
     let t323 = p.i6zz * t192;
-    let t324 = 2.0 * t122 - 2.0 * t209;
-    let t325 = p.a2 * (2.0 * t290 - 2.0 * t232);
+    let t324 = fma(-2.0, t209, 2.0 * t122);
+    let t325 = p.a2 * fma(-2.0, t232, 2.0 * t290);
     let t326 = p.a3 * p.m6 * p.r6z * t4 * t6;
     let t327 = p.a2 * (t290 - t232);
     let t328 = t6 * t200;
@@ -3631,614 +5628,1242 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t335 = t7 * t9 * t9 * t63;
     let t336 = t7 * t8 * t8 * t63;
     let t337 = p.i6zz * t7;
-    let t338 = 0.5 * t204 + 0.5 * t205;
-    let t339 = 0.5 * t206 + 0.5 * t207 + 0.5 * t208 - t210;
-    let t340 = t218 + 0.5 * t220 + 0.5 * t221 + t222;
-    let t341 = 0.5 * t223 - t233 + 0.5 * t236 + 0.5 * t237 + 0.5 * t238;
-    let t342 = 0.5 * t242 + 0.5 * t250 + 0.5 * t251;
-    let t343 = dq2 * t338 + dq3 * t339 + dq4 * t340 + dq5 * t341 + dq6 * t342;
-    let t344 = 0.5 * t252 + 0.5 * t253 + 0.5 * t275 + 0.5 * t276 + 0.5 * t279
-        + 0.5 * t281;
-    let t345 = 0.5 * t255 + 0.5 * t257 + 0.5 * t297 - 0.5 * t298 + 0.5 * t299;
-    let t346 = 0.5 * t262 + 0.5 * t265 + 0.5 * t307 + 0.5 * t308 + 0.5 * t309;
-    let t347 = 0.5 * t269 + 0.5 * t272 + 0.5 * t320;
-    let t348 = dq1 * t338 + dq2 * (t0 * t144 - t1 * t151) + dq3 * t344 + dq4 * t345
-        + dq5 * t346 + dq6 * t347;
-    let t349 = 0.5 * t283 + 0.5 * t284 + 0.5 * t285 + 0.5 * t288 + 0.5 * t300
-        - 0.5 * t301 + 0.5 * t302;
-    let t350 = 0.5 * t289 + 0.5 * t291
-        + t8 * t9 * (p.i6xx * t195 + p.i6yy * (t26 + t292)) + 0.5 * t310 + 0.5 * t311;
-    let t351 = 0.5 * t294 - 0.5 * t295 + 0.5 * t296 + 0.5 * t321;
-    let t352 = dq1 * t339 + dq2 * t344
-        + dq3
-            * (t5
-                * (t273 + 2.0 * t274
-                    + t7 * (t0 * (t155 - t3 * t88) + t1 * (t2 * t116 - t153)))
-                + p.d3 * (t0 * (t112 - t196) + t1 * (t2 * t94 - t161)) + t282
-                + p.m3 * p.r3y * (t280 + t1 * (-t169 - t170))) + dq4 * t349 + dq5 * t350
-        + dq6 * t351;
-    let t353 = 0.5 * t303 + 0.5 * t304 + 0.5 * t312 + 0.5 * t315 + 0.5 * t316;
-    let t354 = 0.5 * t305 + 0.5 * t322;
-    let t355 = dq1 * t340 + dq2 * t345 + dq3 * t349
-        + dq4 * t7
-            * (t0 * (t3 * t219 + p.m6 * p.r6z * t2 * t44 + p.a2 * p.m6 * p.r6z * t5)
-                + t1 * (t2 * t219 + p.m6 * p.r6z * t3 * (-t42 - t43))) + dq5 * t353
-        + dq6 * t354;
-    let t356 = 0.5 * t317 - 0.5 * t318 + 0.5 * t319 + 0.5 * t323;
-    let t357 = dq1 * t341 + dq2 * t346 + dq3 * t350 + dq4 * t353
-        + dq5
-            * (t282
-                + t5
-                    * (t0 * (-p.d4 * p.m6 * p.r6z * t3 * t7 - p.m6 * p.r6z * t7 * t185)
-                        + t1
-                            * (-p.d4 * p.m6 * p.r6z * t2 * t7
-                                - p.a3 * p.m6 * p.r6z * t3 * t7))
-                + p.d3 * p.m6 * p.r6z * t167) + dq6 * t356;
-    let t358 = dq1 * t342 + dq2 * t347 + dq3 * t351 + dq4 * t354 + dq5 * t356;
-    let t359 = 0.5 * t252 + 0.5 * t253 - 0.5 * t275 - 0.5 * t276 - 0.5 * t279
-        - 0.5 * t281;
-    let t360 = 0.5 * t255 + 0.5 * t257 - 0.5 * t297 + 0.5 * t298 - 0.5 * t299;
-    let t361 = 0.5 * t262 + 0.5 * t265 - 0.5 * t307 - 0.5 * t308 - 0.5 * t309;
-    let t362 = 0.5 * t269 + 0.5 * t272 - 0.5 * t320;
-    let t363 = dq1 * (-0.5 * t204 - 0.5 * t205) + dq3 * t359 + dq4 * t360 + dq5 * t361
-        + dq6 * t362;
-    let t364 = t213 + 0.5 * t216 + 0.5 * t217 + t218;
+    let t338 = fma(0.5, t205, 0.5 * t204);
+    let t339 = fma(0.5, t208, fma(0.5, t207, 0.5 * t206)) - t210;
+    let t340 = fma(0.5, t221, fma(0.5, t220, t218)) + t222;
+    let t2_f = fma(0.5, t237, fma(0.5, t236, fma(0.5, t223, -t233)));
+    let t341 = fma(0.5, t238, t2_f);
+    let t342 = fma(0.5, t251, fma(0.5, t250, 0.5 * t242));
+    let t3_f = fma(dq5, t341, fma(dq4, t340, fma(dq3, t339, dq2 * t338)));
+    let t343 = fma(dq6, t342, t3_f);
+    let t4_f = fma(0.5, t276, fma(0.5, t275, fma(0.5, t253, 0.5 * t252)));
+    let t344 = fma(0.5, t281, fma(0.5, t279, t4_f));
+    let t5_f = fma(-0.5, t298, fma(0.5, t297, fma(0.5, t257, 0.5 * t255)));
+    let t345 = fma(0.5, t299, t5_f);
+    let t6_f = fma(0.5, t308, fma(0.5, t307, fma(0.5, t265, 0.5 * t262)));
+    let t346 = fma(0.5, t309, t6_f);
+    let t347 = fma(0.5, t320, fma(0.5, t272, 0.5 * t269));
+    let t7_f = fma(
+        dq4,
+        t345,
+        fma(dq3, t344, fma(dq2, fma(-t1, t151, t0 * t144), dq1 * t338)),
+    );
+    let t348 = fma(dq6, t347, fma(dq5, t346, t7_f));
+    let t8_f = fma(0.5, t288, fma(0.5, t285, fma(0.5, t284, 0.5 * t283)));
+    let t349 = fma(0.5, t302, fma(-0.5, t301, fma(0.5, t300, t8_f)));
+    let t9_f = fma(
+        0.5,
+        t310,
+        fma(t8 * t9, fma(p.i6yy, t26 + t292, p.i6xx * t195), fma(0.5, t291, 0.5 * t289)),
+    );
+    let t350 = fma(0.5, t311, t9_f);
+    let t351 = fma(0.5, t321, fma(0.5, t296, fma(-0.5, t295, 0.5 * t294)));
+    let t10_f = fma(
+        dq4,
+        t349,
+        fma(
+            dq3,
+            fma(
+                p.m3 * p.r3y,
+                fma(t1, -t169 - t170, t280),
+                fma(
+                    p.d3,
+                    fma(t1, fma(t2, t94, -t161), t0 * (t112 - t196)),
+                    t5
+                        * fma(
+                            t7,
+                            fma(t1, fma(t2, t116, -t153), t0 * fma(-t3, t88, t155)),
+                            fma(2.0, t274, t273),
+                        ),
+                ) + t282,
+            ),
+            fma(dq2, t344, dq1 * t339),
+        ),
+    );
+    let t352 = fma(dq6, t351, fma(dq5, t350, t10_f));
+    let t11_f = fma(0.5, t315, fma(0.5, t312, fma(0.5, t304, 0.5 * t303)));
+    let t353 = fma(0.5, t316, t11_f);
+    let t354 = fma(0.5, t322, 0.5 * t305);
+    let t12_f = fma(
+        dq4 * t7,
+        fma(
+            t1,
+            fma(p.m6 * p.r6z * t3, -t42 - t43, t2 * t219),
+            t0 * fma(p.a2 * p.m6 * p.r6z, t5, fma(p.m6 * p.r6z * t2, t44, t3 * t219)),
+        ),
+        fma(dq3, t349, fma(dq2, t345, dq1 * t340)),
+    );
+    let t355 = fma(dq6, t354, fma(dq5, t353, t12_f));
+    let t356 = fma(0.5, t323, fma(0.5, t319, fma(-0.5, t318, 0.5 * t317)));
+    let t13_f = fma(dq4, t353, fma(dq3, t350, fma(dq2, t346, dq1 * t341)));
+    let t357 = fma(
+        dq6,
+        t356,
+        fma(
+            dq5,
+            fma(
+                p.d3 * p.m6 * p.r6z,
+                t167,
+                fma(
+                    t5,
+                    fma(
+                        t1,
+                        fma(
+                            -p.a3 * p.m6 * p.r6z * t3,
+                            t7,
+                            -p.d4 * p.m6 * p.r6z * t2 * t7,
+                        ),
+                        t0
+                            * fma(
+                                -p.m6 * p.r6z * t7,
+                                t185,
+                                -p.d4 * p.m6 * p.r6z * t3 * t7,
+                            ),
+                    ),
+                    t282,
+                ),
+            ),
+            t13_f,
+        ),
+    );
+    let t14_f = fma(dq4, t354, fma(dq3, t351, fma(dq2, t347, dq1 * t342)));
+    let t358 = fma(dq5, t356, t14_f);
+    let t15_f = fma(-0.5, t276, fma(-0.5, t275, fma(0.5, t253, 0.5 * t252)));
+    let t359 = fma(-0.5, t281, fma(-0.5, t279, t15_f));
+    let t16_f = fma(0.5, t298, fma(-0.5, t297, fma(0.5, t257, 0.5 * t255)));
+    let t360 = fma(-0.5, t299, t16_f);
+    let t17_f = fma(-0.5, t308, fma(-0.5, t307, fma(0.5, t265, 0.5 * t262)));
+    let t361 = fma(-0.5, t309, t17_f);
+    let t362 = fma(-0.5, t320, fma(0.5, t272, 0.5 * t269));
+    let t18_f = fma(
+        dq5,
+        t361,
+        fma(dq4, t360, fma(dq3, t359, dq1 * fma(-0.5, t205, -0.5 * t204))),
+    );
+    let t363 = fma(dq6, t362, t18_f);
+    let t364 = fma(0.5, t217, fma(0.5, t216, t213)) + t218;
     let t365 = dq4 * t364;
-    let t366 = 0.5 * t230 - t227 + 0.5 * t325 - t326;
-    let t367 = t240 - t239 + 0.5 * t248;
+    let t366 = fma(0.5, t325, fma(0.5, t230, -t227)) - t326;
+    let t367 = fma(0.5, t248, t240 - t239);
     let t368 = dq6 * t367;
-    let t369 = 0.5 * dq3 * p.a2 * t324 + t365 + dq5 * t366 + t368;
+    let t369 = fma(dq5, t366, fma(0.5 * dq3 * p.a2, t324, t365)) + t368;
     let t370 = dq2 * p.a2 * t324;
-    let t371 = 0.5 * t230 - t227 - 0.5 * t233 - t326 + 0.5 * t327 + 0.5 * t329;
-    let t372 = t365 + t368 + dq1 * t359 + 0.5 * t370 + dq3 * p.a2 * (t122 - t209)
-        + dq5 * t371;
-    let t373 = 0.5 * t102 - 0.5 * t264 + 0.5 * t328 - 0.5 * t330;
-    let t374 = 0.5 * t271 + 0.5 * t332;
+    let t19_f = fma(0.5, t327, fma(-0.5, t233, fma(0.5, t230, -t227)) - t326);
+    let t371 = fma(0.5, t329, t19_f);
+    let t20_f = fma(
+        dq3 * p.a2,
+        t122 - t209,
+        fma(0.5, t370, fma(dq1, t359, t365 + t368)),
+    );
+    let t372 = fma(dq5, t371, t20_f);
+    let t373 = fma(-0.5, t330, fma(0.5, t328, fma(-0.5, t264, 0.5 * t102)));
+    let t374 = fma(0.5, t332, 0.5 * t271);
     let t375 = dq6 * t374;
-    let t376 = dq1 * t360 + dq2 * t364 + dq3 * t364 + dq4 * t7 * (t4 * t199 - t118)
-        + dq5 * t373 + t375;
-    let t377 = 0.5 * t267 - 0.5 * t266 + 0.5 * t331 + 0.5 * t333;
+    let t21_f = fma(
+        dq4 * t7,
+        fma(t4, t199, -t118),
+        fma(dq3, t364, fma(dq2, t364, dq1 * t360)),
+    );
+    let t376 = fma(dq5, t373, t21_f) + t375;
+    let t377 = fma(0.5, t333, fma(0.5, t331, fma(-0.5, t266, 0.5 * t267)));
     let t378 = dq6 * t377;
-    let t379 = dq1 * t361 + dq2 * t366 + dq3 * t371 + dq4 * t373
-        + dq5 * (p.m6 * p.r6z * t6 * t202 - t259 - p.m6 * p.r6z * t4 * t7 * t41) + t378;
+    let t22_f = fma(dq4, t373, fma(dq3, t371, fma(dq2, t366, dq1 * t361)));
+    let t379 = fma(
+        dq5,
+        fma(-p.m6 * p.r6z * t4 * t7, t41, fma(p.m6 * p.r6z * t6, t202, -t259)),
+        t22_f,
+    ) + t378;
     let t380 = dq2 * t367;
     let t381 = dq3 * t367;
     let t382 = dq4 * t374;
     let t383 = dq5 * t377;
-    let t384 = dq1 * t362 + t380 + t381 + t382 + t383;
-    let t385 = 0.5 * t275 - 0.5 * t252 - 0.5 * t253 + 0.5 * t276 + 0.5 * t279
-        + 0.5 * t281;
-    let t386 = 0.5 * t283 + 0.5 * t284 + 0.5 * t285 + 0.5 * t288 - 0.5 * t300
-        + 0.5 * t301 - 0.5 * t302;
-    let t387 = 0.5 * t289 + 0.5 * t291 - 0.5 * t310 - 0.5 * t311;
-    let t388 = 0.5 * t294 - 0.5 * t295 + 0.5 * t296 - 0.5 * t321;
-    let t389 = dq1 * (t210 - 0.5 * t206 - 0.5 * t207 - 0.5 * t208) + dq2 * t385
-        + dq4 * t386 + dq5 * t387 + dq6 * t388;
-    let t390 = t213 + 0.5 * t216 + 0.5 * t217;
+    let t384 = fma(dq1, t362, t380) + t381 + t382 + t383;
+    let t23_f = fma(0.5, t276, fma(-0.5, t253, fma(-0.5, t252, 0.5 * t275)));
+    let t385 = fma(0.5, t281, fma(0.5, t279, t23_f));
+    let t24_f = fma(0.5, t288, fma(0.5, t285, fma(0.5, t284, 0.5 * t283)));
+    let t386 = fma(-0.5, t302, fma(0.5, t301, fma(-0.5, t300, t24_f)));
+    let t387 = fma(-0.5, t311, fma(-0.5, t310, fma(0.5, t291, 0.5 * t289)));
+    let t388 = fma(-0.5, t321, fma(0.5, t296, fma(-0.5, t295, 0.5 * t294)));
+    let t25_f = fma(
+        dq5,
+        t387,
+        fma(
+            dq4,
+            t386,
+            fma(dq2, t385, dq1 * fma(-0.5, t208, fma(-0.5, t207, fma(-0.5, t206, t210)))),
+        ),
+    );
+    let t389 = fma(dq6, t388, t25_f);
+    let t390 = fma(0.5, t217, fma(0.5, t216, t213));
     let t391 = dq4 * t390;
-    let t392 = 0.5 * t230 - t227 + 0.5 * t233 - t326 + 0.5 * t327 - 0.5 * t329;
-    let t393 = t368 - 0.5 * t370 + dq1 * t385 + t391 + dq5 * t392;
-    let t394 = 0.5 * t230 - t227 - t326;
-    let t395 = t368 + t391 + dq5 * t394;
-    let t396 = 0.5 * t102 + 0.5 * t263 - 0.5 * t264 - 0.5 * t334;
-    let t397 = t375 + dq1 * t386 + dq2 * t390 + dq3 * t390 + dq4 * t7 * t256
-        + dq5 * t396;
-    let t398 = t378 + dq1 * t387 + dq2 * t392 + dq3 * t394 + dq4 * t396
-        + dq5 * (-t258 - t259 - p.d4 * p.m6 * p.r6z * t4 * t7);
-    let t399 = t380 + t381 + t382 + t383 + dq1 * t388;
-    let t400 = 0.5 * t297 - 0.5 * t255 - 0.5 * t257 - 0.5 * t298 + 0.5 * t299;
-    let t401 = 0.5 * t300 - 0.5 * t283 - 0.5 * t284 - 0.5 * t285 - 0.5 * t288
-        - 0.5 * t301 + 0.5 * t302;
-    let t402 = 0.5 * t303 + 0.5 * t304 - 0.5 * t312 - 0.5 * t315 - 0.5 * t316;
-    let t403 = 0.5 * t305 - 0.5 * t322;
-    let t404 = dq1 * (-t218 - 0.5 * t220 - 0.5 * t221 - t222) + dq2 * t400 + dq3 * t401
-        + dq5 * t402 + dq6 * t403;
-    let t405 = -t213 - 0.5 * t216 - 0.5 * t217;
+    let t26_f = fma(0.5, t327, fma(0.5, t233, fma(0.5, t230, -t227)) - t326);
+    let t392 = fma(-0.5, t329, t26_f);
+    let t393 = fma(dq5, t392, fma(dq1, t385, fma(-0.5, t370, t368)) + t391);
+    let t394 = fma(0.5, t230, -t227) - t326;
+    let t395 = fma(dq5, t394, t368 + t391);
+    let t396 = fma(-0.5, t334, fma(-0.5, t264, fma(0.5, t263, 0.5 * t102)));
+    let t27_f = fma(dq3, t390, fma(dq2, t390, fma(dq1, t386, t375)));
+    let t397 = fma(dq5, t396, fma(dq4 * t7, t256, t27_f));
+    let t28_f = fma(dq3, t394, fma(dq2, t392, fma(dq1, t387, t378)));
+    let t398 = fma(
+        dq5,
+        fma(-p.d4 * p.m6 * p.r6z * t4, t7, -t258 - t259),
+        fma(dq4, t396, t28_f),
+    );
+    let t399 = fma(dq1, t388, t380 + t381 + t382 + t383);
+    let t29_f = fma(-0.5, t298, fma(-0.5, t257, fma(-0.5, t255, 0.5 * t297)));
+    let t400 = fma(0.5, t299, t29_f);
+    let t30_f = fma(-0.5, t285, fma(-0.5, t284, fma(-0.5, t283, 0.5 * t300)));
+    let t401 = fma(0.5, t302, fma(-0.5, t301, fma(-0.5, t288, t30_f)));
+    let t31_f = fma(-0.5, t315, fma(-0.5, t312, fma(0.5, t304, 0.5 * t303)));
+    let t402 = fma(-0.5, t316, t31_f);
+    let t403 = fma(-0.5, t322, 0.5 * t305);
+    let t32_f = fma(
+        dq5,
+        t402,
+        fma(
+            dq3,
+            t401,
+            fma(dq2, t400, dq1 * (fma(-0.5, t221, fma(-0.5, t220, -t218)) - t222)),
+        ),
+    );
+    let t404 = fma(dq6, t403, t32_f);
+    let t405 = fma(-0.5, t217, fma(-0.5, t216, -t213));
     let t406 = dq3 * t405;
-    let t407 = 0.5 * t328 - 0.5 * t102 - 0.5 * t264 + 0.5 * t330;
-    let t408 = 0.5 * t271 - 0.5 * t332;
+    let t407 = fma(0.5, t330, fma(-0.5, t264, fma(-0.5, t102, 0.5 * t328)));
+    let t408 = fma(-0.5, t332, 0.5 * t271);
     let t409 = dq6 * t408;
-    let t410 = dq1 * t400 + dq2 * (-t213 - 0.5 * t216 - 0.5 * t217 - t218) + t406
-        + dq5 * t407 + t409;
-    let t411 = 0.5 * t263 - 0.5 * t102 - 0.5 * t264 + 0.5 * t334;
-    let t412 = t406 + t409 + dq1 * t401 + dq2 * t405 + dq5 * t411;
-    let t413 = dq5 * t6 * t7 * t53 + 0.5 * dq6 * t7 * t7 * t241;
+    let t410 = fma(
+        dq5,
+        t407,
+        fma(dq2, fma(-0.5, t217, fma(-0.5, t216, -t213)) - t218, dq1 * t400) + t406,
+    ) + t409;
+    let t411 = fma(0.5, t334, fma(-0.5, t264, fma(-0.5, t102, 0.5 * t263)));
+    let t412 = fma(dq5, t411, fma(dq2, t405, fma(dq1, t401, t406 + t409)));
+    let t413 = fma(0.5 * dq6 * t7 * t7, t241, dq5 * t6 * t7 * t53);
     let t414 = dq4 * t6 * t7 * t53;
-    let t415 = 0.5 * t336 - 0.5 * t335 - 0.5 * t337;
-    let t416 = dq1 * t402 + dq2 * t407 + dq3 * t411 + t414 + dq5 * t6 * t8 * t9 * t63
-        + dq6 * t415;
+    let t415 = fma(-0.5, t337, fma(-0.5, t335, 0.5 * t336));
+    let t33_f = fma(
+        dq5 * t6 * t8 * t9,
+        t63,
+        fma(dq3, t411, fma(dq2, t407, dq1 * t402)) + t414,
+    );
+    let t416 = fma(dq6, t415, t33_f);
     let t417 = dq4 * t7 * t7 * t241;
-    let t418 = dq1 * t403 + dq2 * t408 + dq3 * t408 + 0.5 * t417 + dq5 * t415;
-    let t419 = 0.5 * t307 - 0.5 * t262 - 0.5 * t265 + 0.5 * t308 + 0.5 * t309;
-    let t420 = 0.5 * t310 - 0.5 * t289 - 0.5 * t291 + 0.5 * t311;
-    let t421 = 0.5 * t312 - 0.5 * t303 - 0.5 * t304 + 0.5 * t315 + 0.5 * t316;
-    let t422 = 0.5 * t317 - 0.5 * t318 + 0.5 * t319 - 0.5 * t323;
-    let t423 = dq1 * (t233 - 0.5 * t223 - 0.5 * t236 - 0.5 * t237 - 0.5 * t238)
-        + dq2 * t419 + dq3 * t420 + dq4 * t421 + dq6 * t422;
-    let t424 = t227 - 0.5 * t230 - 0.5 * t233 + t326 - 0.5 * t327 + 0.5 * t329;
-    let t425 = 0.5 * t102 + 0.5 * t264 - 0.5 * t328 - 0.5 * t330;
-    let t426 = 0.5 * t267 - 0.5 * t266 + 0.5 * t331 - 0.5 * t333;
+    let t34_f = fma(0.5, t417, fma(dq3, t408, fma(dq2, t408, dq1 * t403)));
+    let t418 = fma(dq5, t415, t34_f);
+    let t35_f = fma(0.5, t308, fma(-0.5, t265, fma(-0.5, t262, 0.5 * t307)));
+    let t419 = fma(0.5, t309, t35_f);
+    let t420 = fma(0.5, t311, fma(-0.5, t291, fma(-0.5, t289, 0.5 * t310)));
+    let t36_f = fma(0.5, t315, fma(-0.5, t304, fma(-0.5, t303, 0.5 * t312)));
+    let t421 = fma(0.5, t316, t36_f);
+    let t422 = fma(-0.5, t323, fma(0.5, t319, fma(-0.5, t318, 0.5 * t317)));
+    let t37_f = fma(-0.5, t237, fma(-0.5, t236, fma(-0.5, t223, t233)));
+    let t38_f = fma(
+        dq4,
+        t421,
+        fma(dq3, t420, fma(dq2, t419, dq1 * fma(-0.5, t238, t37_f))),
+    );
+    let t423 = fma(dq6, t422, t38_f);
+    let t39_f = fma(-0.5, t327, fma(-0.5, t233, fma(-0.5, t230, t227)) + t326);
+    let t424 = fma(0.5, t329, t39_f);
+    let t425 = fma(-0.5, t330, fma(-0.5, t328, fma(0.5, t264, 0.5 * t102)));
+    let t426 = fma(-0.5, t333, fma(0.5, t331, fma(-0.5, t266, 0.5 * t267)));
     let t427 = dq6 * t426;
-    let t428 = dq1 * t419 + dq2 * (t227 - 0.5 * t230 - 0.5 * t325 + t326) + dq3 * t424
-        + dq4 * t425 + t427;
-    let t429 = 0.5 * t102 - 0.5 * t263 + 0.5 * t264 - 0.5 * t334;
-    let t430 = t427 + dq1 * t420 + dq2 * t424 + dq3 * (t227 - 0.5 * t230 + t326)
-        + dq4 * t429;
-    let t431 = 0.5 * t336 - 0.5 * t335 + 0.5 * t337;
-    let t432 = dq1 * t421 - t414 + dq2 * t425 + dq3 * t429 + dq6 * t431;
+    let t428 = fma(
+        dq4,
+        t425,
+        fma(
+            dq3,
+            t424,
+            fma(dq2, fma(-0.5, t325, fma(-0.5, t230, t227)) + t326, dq1 * t419),
+        ),
+    ) + t427;
+    let t429 = fma(-0.5, t334, fma(0.5, t264, fma(-0.5, t263, 0.5 * t102)));
+    let t40_f = fma(
+        dq3,
+        fma(-0.5, t230, t227) + t326,
+        fma(dq2, t424, fma(dq1, t420, t427)),
+    );
+    let t430 = fma(dq4, t429, t40_f);
+    let t431 = fma(0.5, t337, fma(-0.5, t335, 0.5 * t336));
+    let t41_f = fma(dq3, t429, fma(dq2, t425, fma(dq1, t421, -t414)));
+    let t432 = fma(dq6, t431, t41_f);
     let t433 = t240 - t239;
-    let t434 = dq1 * t422 + dq2 * t426 + dq3 * t426 + dq4 * t431 + dq5 * t433;
-    let t435 = 0.5 * t320 - 0.5 * t269 - 0.5 * t272;
-    let t436 = 0.5 * t295 - 0.5 * t294 - 0.5 * t296 + 0.5 * t321;
-    let t437 = 0.5 * t322 - 0.5 * t305;
-    let t438 = 0.5 * t318 - 0.5 * t317 - 0.5 * t319 + 0.5 * t323;
-    let t439 = dq1 * (-0.5 * t242 - 0.5 * t250 - 0.5 * t251) + dq2 * t435 + dq3 * t436
-        + dq4 * t437 + dq5 * t438;
-    let t440 = t239 - t240 - 0.5 * t248;
+    let t42_f = fma(dq4, t431, fma(dq3, t426, fma(dq2, t426, dq1 * t422)));
+    let t434 = fma(dq5, t433, t42_f);
+    let t435 = fma(-0.5, t272, fma(-0.5, t269, 0.5 * t320));
+    let t436 = fma(0.5, t321, fma(-0.5, t296, fma(-0.5, t294, 0.5 * t295)));
+    let t437 = fma(-0.5, t305, 0.5 * t322);
+    let t438 = fma(0.5, t323, fma(-0.5, t319, fma(-0.5, t317, 0.5 * t318)));
+    let t43_f = fma(
+        dq4,
+        t437,
+        fma(
+            dq3,
+            t436,
+            fma(dq2, t435, dq1 * fma(-0.5, t251, fma(-0.5, t250, -0.5 * t242))),
+        ),
+    );
+    let t439 = fma(dq5, t438, t43_f);
+    let t440 = fma(-0.5, t248, t239 - t240);
     let t441 = dq2 * t440;
     let t442 = dq3 * t440;
-    let t443 = 0.5 * t332 - 0.5 * t271;
+    let t443 = fma(-0.5, t271, 0.5 * t332);
     let t444 = dq4 * t443;
-    let t445 = 0.5 * t266 - 0.5 * t267 - 0.5 * t331 + 0.5 * t333;
+    let t445 = fma(0.5, t333, fma(-0.5, t331, fma(-0.5, t267, 0.5 * t266)));
     let t446 = dq5 * t445;
-    let t447 = dq1 * t435 + t441 + t442 + t444 + t446;
-    let t448 = t441 + t442 + t444 + t446 + dq1 * t436;
-    let t449 = 0.5 * t335 - 0.5 * t336 - 0.5 * t337;
-    let t450 = dq1 * t437 - 0.5 * t417 + dq2 * t443 + dq3 * t443 + dq5 * t449;
-    let t451 = dq1 * t438 + dq2 * t445 + dq3 * t445 + dq4 * t449 + dq5 * (t239 - t240);
-    let t452 = p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz + t1 * t125
-        + t3 * t128 + p.a2 * (2.0 * t113 + 2.0 * t130 + t131) + t7 * t133
-        + p.m3
-            * (t81 + p.a3 * (p.a3 + 2.0 * p.r3x) + p.d3 * (p.d3 - 2.0 * p.r3y)
-                + p.r3y * p.r3y) + p.a3 * p.a3 * t76 + p.d3 * p.d3 * t76
-        + p.m2 * (t114 + p.r2z * p.r2z);
+    let t447 = fma(dq1, t435, t441) + t442 + t444 + t446;
+    let t448 = fma(dq1, t436, t441 + t442 + t444 + t446);
+    let t449 = fma(-0.5, t337, fma(-0.5, t336, 0.5 * t335));
+    let t44_f = fma(dq3, t443, fma(dq2, t443, fma(-0.5, t417, dq1 * t437)));
+    let t450 = fma(dq5, t449, t44_f);
+    let t45_f = fma(dq4, t449, fma(dq3, t445, fma(dq2, t445, dq1 * t438)));
+    let t451 = fma(dq5, t239 - t240, t45_f);
+    let t46_f = fma(
+        p.a2,
+        fma(2.0, t130, 2.0 * t113) + t131,
+        fma(t3, t128, fma(t1, t125, p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz)),
+    );
+    let t47_f = fma(
+        p.a3 * p.a3,
+        t76,
+        fma(
+            p.m3,
+            fma(
+                p.r3y,
+                p.r3y,
+                fma(p.d3, fma(-2.0, p.r3y, p.d3), fma(p.a3, fma(2.0, p.r3x, p.a3), t81)),
+            ),
+            fma(t7, t133, t46_f),
+        ),
+    );
+    let t452 = fma(p.m2, fma(p.r2z, p.r2z, t114), fma(p.d3 * p.d3, t76, t47_f));
     let t453 = 1.0 / t452;
-    let t454 = (t1 * t144 + t0 * t151) * t453;
-    let t455 = (t5 * t160 + p.d3 * (t0 * t162 + t1 * t163) + t8 * t9 * t168
-        + p.m3 * p.r3y * (t0 * t171 + t1 * t172)) * t453;
-    let t456 = (t7 * t179 + t0 * t2 * t180 + t1 * t3 * t181) * t453;
-    let t457 = (t5 * t188 + t8 * t9 * t193 + p.d3 * p.m6 * p.r6z * t195) * t453;
+    let t454 = fma(t0, t151, t1 * t144) * t453;
+    let t455 = fma(
+        p.m3 * p.r3y,
+        fma(t1, t172, t0 * t171),
+        fma(t8 * t9, t168, fma(p.d3, fma(t1, t163, t0 * t162), t5 * t160)),
+    ) * t453;
+    let t456 = fma(t1 * t3, t181, fma(t0 * t2, t180, t7 * t179)) * t453;
+    let t457 = fma(p.d3 * p.m6 * p.r6z, t195, fma(t8 * t9, t193, t5 * t188)) * t453;
     let t458 = p.i6zz * t34 * t453;
-    let t459 = p.i2zz + p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182
-        + p.a2 * (2.0 * t113 + 2.0 * t130 + t131 + 2.0 * t196) + t197
-        + p.m2 * (t35 + t114) + t198 - t452 * t454 * t454;
+    let t459 = fma(
+        -t452 * t454,
+        t454,
+        fma(
+            p.m2,
+            t35 + t114,
+            fma(
+                p.a2,
+                fma(2.0, t196, fma(2.0, t130, 2.0 * t113) + t131),
+                p.i2zz + p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182,
+            ) + t197,
+        ) + t198,
+    );
     let t460 = 1.0 / t459;
     let t461 = t460
-        * (p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182 + t197 + t198
-            + p.a2 * (t130 + t196) - t452 * t454 * t455);
-    let t462 = t460 * (t7 * t200 - t452 * t454 * t456);
-    let t463 = t460 * (t135 + t4 * t201 + p.m6 * p.r6z * t7 * t202 - t452 * t454 * t457);
-    let t464 = t460 * (t45 - t452 * t454 * t458);
-    let t465 = p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182 + t197
-        + t198 - t452 * t455 * t455 - t459 * t461 * t461;
+        * fma(
+            -t452 * t454,
+            t455,
+            fma(
+                p.a2,
+                t130 + t196,
+                p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182 + t197
+                    + t198,
+            ),
+        );
+    let t462 = t460 * fma(-t452 * t454, t456, t7 * t200);
+    let t463 = t460
+        * fma(-t452 * t454, t457, fma(p.m6 * p.r6z * t7, t202, fma(t4, t201, t135)));
+    let t464 = t460 * fma(-t452 * t454, t458, t45);
+    let t465 = fma(
+        -t459 * t461,
+        t461,
+        fma(
+            -t452 * t455,
+            t455,
+            p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182 + t197 + t198,
+        ),
+    );
     let t466 = 1.0 / t465;
-    let t467 = t466 * (t149 - t452 * t455 * t456 - t459 * t461 * t462);
-    let t468 = t466 * (t135 - t48 + t4 * t183 - t452 * t455 * t457 - t459 * t461 * t463);
-    let t469 = t466 * (t45 - t452 * t455 * t458 - t459 * t461 * t464);
-    let t470 = p.i4yy + p.i5zz + p.i6zz + t55 - t452 * t456 * t456 - t459 * t462 * t462
-        - t465 * t467 * t467;
+    let t467 = t466 * fma(-t459 * t461, t462, fma(-t452 * t455, t456, t149));
+    let t468 = t466
+        * fma(-t459 * t461, t463, fma(-t452 * t455, t457, fma(t4, t183, t135 - t48)));
+    let t469 = t466 * fma(-t459 * t461, t464, fma(-t452 * t455, t458, t45));
+    let t470 = fma(
+        -t465 * t467,
+        t467,
+        fma(-t459 * t462, t462, fma(-t452 * t456, t456, p.i4yy + p.i5zz + p.i6zz + t55)),
+    );
     let t471 = 1.0 / t470;
     let t472 = t471
-        * (t203 - t452 * t456 * t457 - t459 * t462 * t463 - t465 * t467 * t468);
+        * fma(
+            -t465 * t467,
+            t468,
+            fma(-t459 * t462, t463, fma(-t452 * t456, t457, t203)),
+        );
     let t473 = t471
-        * (p.i6zz * t6 - t452 * t456 * t458 - t459 * t462 * t464 - t465 * t467 * t469);
-    let t474 = p.i5yy + t46 + t49 + t182 - t452 * t457 * t457 - t459 * t463 * t463
-        - t465 * t468 * t468 - t470 * t472 * t472;
+        * fma(
+            -t465 * t467,
+            t469,
+            fma(-t459 * t462, t464, fma(-t452 * t456, t458, p.i6zz * t6)),
+        );
+    let t48_f = fma(
+        -t465 * t468,
+        t468,
+        fma(-t459 * t463, t463, fma(-t452 * t457, t457, p.i5yy + t46 + t49 + t182)),
+    );
+    let t474 = fma(-t470 * t472, t472, t48_f);
     let t475 = 1.0 / t474;
     let t476 = t475
-        * (-t452 * t457 * t458 - t459 * t463 * t464 - t465 * t468 * t469
-            - t470 * t472 * t473);
-    let t477 = 1.0
-        / (p.i6zz - t452 * t458 * t458 - t459 * t464 * t464 - t465 * t469 * t469
-            - t470 * t473 * t473 - t474 * t476 * t476);
+        * fma(
+            -t470 * t472,
+            t473,
+            fma(-t465 * t468, t469, fma(-t459 * t463, t464, -t452 * t457 * t458)),
+        );
+    let t49_f = fma(
+        -t465 * t469,
+        t469,
+        fma(-t459 * t464, t464, fma(-t452 * t458, t458, p.i6zz)),
+    );
+    let t477 = 1.0 / fma(-t474 * t476, t476, fma(-t470 * t473, t473, t49_f));
     let t478 = 1.0 / p.r_weight[0];
     let t479 = 1.0 / p.r_weight[1];
     let t480 = 1.0 / p.r_weight[2];
     let t481 = 1.0 / p.r_weight[3];
     let t482 = 1.0 / p.r_weight[4];
     let t483 = 1.0 / p.r_weight[5];
-    let t484 = s1_8 - s1_7 * t454;
-    let t485 = s1_9 - s1_7 * t455 - t461 * t484;
-    let t486 = s1_10 - s1_7 * t456 - t462 * t484 - t467 * t485;
-    let t487 = s1_11 - s1_7 * t457 - t463 * t484 - t468 * t485 - t472 * t486;
-    let t488 = t477
-        * (s1_12 - s1_7 * t458 - t464 * t484 - t469 * t485 - t473 * t486 - t476 * t487);
-    let t489 = t475 * t487 - t476 * t488;
-    let t490 = t471 * t486 - t472 * t489 - t473 * t488;
-    let t491 = t466 * t485 - t467 * t490 - t468 * t489 - t469 * t488;
-    let t492 = t460 * t484 - t461 * t491 - t462 * t490 - t463 * t489 - t464 * t488;
-    let t493 = s1_7 * t453 - t454 * t492 - t455 * t491 - t456 * t490 - t457 * t489
-        - t458 * t488;
-    let t494 = s2_8 - s2_7 * t454;
-    let t495 = s2_9 - s2_7 * t455 - t461 * t494;
-    let t496 = s2_10 - s2_7 * t456 - t462 * t494 - t467 * t495;
-    let t497 = s2_11 - s2_7 * t457 - t463 * t494 - t468 * t495 - t472 * t496;
-    let t498 = t477
-        * (s2_12 - s2_7 * t458 - t464 * t494 - t469 * t495 - t473 * t496 - t476 * t497);
-    let t499 = t475 * t497 - t476 * t498;
-    let t500 = t471 * t496 - t472 * t499 - t473 * t498;
-    let t501 = t466 * t495 - t467 * t500 - t468 * t499 - t469 * t498;
-    let t502 = t460 * t494 - t461 * t501 - t462 * t500 - t463 * t499 - t464 * t498;
-    let t503 = s2_7 * t453 - t454 * t502 - t455 * t501 - t456 * t500 - t457 * t499
-        - t458 * t498;
-    let t504 = s3_8 - s3_7 * t454;
-    let t505 = s3_9 - s3_7 * t455 - t461 * t504;
-    let t506 = s3_10 - s3_7 * t456 - t462 * t504 - t467 * t505;
-    let t507 = s3_11 - s3_7 * t457 - t463 * t504 - t468 * t505 - t472 * t506;
-    let t508 = t477
-        * (s3_12 - s3_7 * t458 - t464 * t504 - t469 * t505 - t473 * t506 - t476 * t507);
-    let t509 = t475 * t507 - t476 * t508;
-    let t510 = t471 * t506 - t472 * t509 - t473 * t508;
-    let t511 = t466 * t505 - t467 * t510 - t468 * t509 - t469 * t508;
-    let t512 = t460 * t504 - t461 * t511 - t462 * t510 - t463 * t509 - t464 * t508;
-    let t513 = s3_7 * t453 - t454 * t512 - t455 * t511 - t456 * t510 - t457 * t509
-        - t458 * t508;
-    let t514 = s4_8 - s4_7 * t454;
-    let t515 = s4_9 - s4_7 * t455 - t461 * t514;
-    let t516 = s4_10 - s4_7 * t456 - t462 * t514 - t467 * t515;
-    let t517 = s4_11 - s4_7 * t457 - t463 * t514 - t468 * t515 - t472 * t516;
-    let t518 = t477
-        * (s4_12 - s4_7 * t458 - t464 * t514 - t469 * t515 - t473 * t516 - t476 * t517);
-    let t519 = t475 * t517 - t476 * t518;
-    let t520 = t471 * t516 - t472 * t519 - t473 * t518;
-    let t521 = t466 * t515 - t467 * t520 - t468 * t519 - t469 * t518;
-    let t522 = t460 * t514 - t461 * t521 - t462 * t520 - t463 * t519 - t464 * t518;
-    let t523 = s4_7 * t453 - t454 * t522 - t455 * t521 - t456 * t520 - t457 * t519
-        - t458 * t518;
-    let t524 = s5_8 - s5_7 * t454;
-    let t525 = s5_9 - s5_7 * t455 - t461 * t524;
-    let t526 = s5_10 - s5_7 * t456 - t462 * t524 - t467 * t525;
-    let t527 = s5_11 - s5_7 * t457 - t463 * t524 - t468 * t525 - t472 * t526;
-    let t528 = t477
-        * (s5_12 - s5_7 * t458 - t464 * t524 - t469 * t525 - t473 * t526 - t476 * t527);
-    let t529 = t475 * t527 - t476 * t528;
-    let t530 = t471 * t526 - t472 * t529 - t473 * t528;
-    let t531 = t466 * t525 - t467 * t530 - t468 * t529 - t469 * t528;
-    let t532 = t460 * t524 - t461 * t531 - t462 * t530 - t463 * t529 - t464 * t528;
-    let t533 = s5_7 * t453 - t454 * t532 - t455 * t531 - t456 * t530 - t457 * t529
-        - t458 * t528;
-    let t534 = s6_8 - s6_7 * t454;
-    let t535 = s6_9 - s6_7 * t455 - t461 * t534;
-    let t536 = s6_10 - s6_7 * t456 - t462 * t534 - t467 * t535;
-    let t537 = s6_11 - s6_7 * t457 - t463 * t534 - t468 * t535 - t472 * t536;
-    let t538 = t477
-        * (s6_12 - s6_7 * t458 - t464 * t534 - t469 * t535 - t473 * t536 - t476 * t537);
-    let t539 = t475 * t537 - t476 * t538;
-    let t540 = t471 * t536 - t472 * t539 - t473 * t538;
-    let t541 = t466 * t535 - t467 * t540 - t468 * t539 - t469 * t538;
-    let t542 = t460 * t534 - t461 * t541 - t462 * t540 - t463 * t539 - t464 * t538;
-    let t543 = s6_7 * t453 - t454 * t542 - t455 * t541 - t456 * t540 - t457 * t539
-        - t458 * t538;
-    let t544 = s7_8 - s7_7 * t454;
-    let t545 = s7_9 - s7_7 * t455 - t461 * t544;
-    let t546 = s7_10 - s7_7 * t456 - t462 * t544 - t467 * t545;
-    let t547 = s7_11 - s7_7 * t457 - t463 * t544 - t468 * t545 - t472 * t546;
-    let t548 = t477
-        * (s7_12 - s7_7 * t458 - t464 * t544 - t469 * t545 - t473 * t546 - t476 * t547);
-    let t549 = t475 * t547 - t476 * t548;
-    let t550 = t471 * t546 - t472 * t549 - t473 * t548;
-    let t551 = t466 * t545 - t467 * t550 - t468 * t549 - t469 * t548;
-    let t552 = t460 * t544 - t461 * t551 - t462 * t550 - t463 * t549 - t464 * t548;
-    let t553 = s7_7 * t453 - t454 * t552 - t455 * t551 - t456 * t550 - t457 * t549
-        - t458 * t548;
-    let t554 = s8_8 - s7_8 * t454;
-    let t555 = s8_9 - s7_8 * t455 - t461 * t554;
-    let t556 = s8_10 - s7_8 * t456 - t462 * t554 - t467 * t555;
-    let t557 = s8_11 - s7_8 * t457 - t463 * t554 - t468 * t555 - t472 * t556;
-    let t558 = t477
-        * (s8_12 - s7_8 * t458 - t464 * t554 - t469 * t555 - t473 * t556 - t476 * t557);
-    let t559 = t475 * t557 - t476 * t558;
-    let t560 = t471 * t556 - t472 * t559 - t473 * t558;
-    let t561 = t466 * t555 - t467 * t560 - t468 * t559 - t469 * t558;
-    let t562 = t460 * t554 - t461 * t561 - t462 * t560 - t463 * t559 - t464 * t558;
-    let t563 = s7_8 * t453 - t454 * t562 - t455 * t561 - t456 * t560 - t457 * t559
-        - t458 * t558;
-    let t564 = s8_9 - s7_9 * t454;
-    let t565 = s9_9 - s7_9 * t455 - t461 * t564;
-    let t566 = s9_10 - s7_9 * t456 - t462 * t564 - t467 * t565;
-    let t567 = s9_11 - s7_9 * t457 - t463 * t564 - t468 * t565 - t472 * t566;
-    let t568 = t477
-        * (s9_12 - s7_9 * t458 - t464 * t564 - t469 * t565 - t473 * t566 - t476 * t567);
-    let t569 = t475 * t567 - t476 * t568;
-    let t570 = t471 * t566 - t472 * t569 - t473 * t568;
-    let t571 = t466 * t565 - t467 * t570 - t468 * t569 - t469 * t568;
-    let t572 = t460 * t564 - t461 * t571 - t462 * t570 - t463 * t569 - t464 * t568;
-    let t573 = s7_9 * t453 - t454 * t572 - t455 * t571 - t456 * t570 - t457 * t569
-        - t458 * t568;
-    let t574 = s8_10 - s7_10 * t454;
-    let t575 = s9_10 - s7_10 * t455 - t461 * t574;
-    let t576 = s10_10 - s7_10 * t456 - t462 * t574 - t467 * t575;
-    let t577 = s10_11 - s7_10 * t457 - t463 * t574 - t468 * t575 - t472 * t576;
-    let t578 = t477
-        * (s10_12 - s7_10 * t458 - t464 * t574 - t469 * t575 - t473 * t576
-            - t476 * t577);
-    let t579 = t475 * t577 - t476 * t578;
-    let t580 = t471 * t576 - t472 * t579 - t473 * t578;
-    let t581 = t466 * t575 - t467 * t580 - t468 * t579 - t469 * t578;
-    let t582 = t460 * t574 - t461 * t581 - t462 * t580 - t463 * t579 - t464 * t578;
-    let t583 = s7_10 * t453 - t454 * t582 - t455 * t581 - t456 * t580 - t457 * t579
-        - t458 * t578;
-    let t584 = s8_11 - s7_11 * t454;
-    let t585 = s9_11 - s7_11 * t455 - t461 * t584;
-    let t586 = s10_11 - s7_11 * t456 - t462 * t584 - t467 * t585;
-    let t587 = s11_11 - s7_11 * t457 - t463 * t584 - t468 * t585 - t472 * t586;
-    let t588 = t477
-        * (s11_12 - s7_11 * t458 - t464 * t584 - t469 * t585 - t473 * t586
-            - t476 * t587);
-    let t589 = t475 * t587 - t476 * t588;
-    let t590 = t471 * t586 - t472 * t589 - t473 * t588;
-    let t591 = t466 * t585 - t467 * t590 - t468 * t589 - t469 * t588;
-    let t592 = t460 * t584 - t461 * t591 - t462 * t590 - t463 * t589 - t464 * t588;
-    let t593 = s7_11 * t453 - t454 * t592 - t455 * t591 - t456 * t590 - t457 * t589
-        - t458 * t588;
-    let t594 = s8_12 - s7_12 * t454;
-    let t595 = s9_12 - s7_12 * t455 - t461 * t594;
-    let t596 = s10_12 - s7_12 * t456 - t462 * t594 - t467 * t595;
-    let t597 = s11_12 - s7_12 * t457 - t463 * t594 - t468 * t595 - t472 * t596;
-    let t598 = t477
-        * (s12_12 - s7_12 * t458 - t464 * t594 - t469 * t595 - t473 * t596
-            - t476 * t597);
-    let t599 = t475 * t597 - t476 * t598;
-    let t600 = t471 * t596 - t472 * t599 - t473 * t598;
-    let t601 = t466 * t595 - t467 * t600 - t468 * t599 - t469 * t598;
-    let t602 = t460 * t594 - t461 * t601 - t462 * t600 - t463 * t599 - t464 * t598;
-    let t603 = s7_12 * t453 - t454 * t602 - t455 * t601 - t456 * t600 - t457 * t599
-        - t458 * t598;
+    let t484 = fma(-s1_7, t454, s1_8);
+    let t485 = fma(-t461, t484, fma(-s1_7, t455, s1_9));
+    let t486 = fma(-t467, t485, fma(-t462, t484, fma(-s1_7, t456, s1_10)));
+    let t50_f = fma(-t468, t485, fma(-t463, t484, fma(-s1_7, t457, s1_11)));
+    let t487 = fma(-t472, t486, t50_f);
+    let t51_f = fma(-t469, t485, fma(-t464, t484, fma(-s1_7, t458, s1_12)));
+    let t488 = t477 * fma(-t476, t487, fma(-t473, t486, t51_f));
+    let t489 = fma(-t476, t488, t475 * t487);
+    let t490 = fma(-t473, t488, fma(-t472, t489, t471 * t486));
+    let t491 = fma(-t469, t488, fma(-t468, t489, fma(-t467, t490, t466 * t485)));
+    let t52_f = fma(-t463, t489, fma(-t462, t490, fma(-t461, t491, t460 * t484)));
+    let t492 = fma(-t464, t488, t52_f);
+    let t53_f = fma(-t456, t490, fma(-t455, t491, fma(-t454, t492, s1_7 * t453)));
+    let t493 = fma(-t458, t488, fma(-t457, t489, t53_f));
+    let t494 = fma(-s2_7, t454, s2_8);
+    let t495 = fma(-t461, t494, fma(-s2_7, t455, s2_9));
+    let t496 = fma(-t467, t495, fma(-t462, t494, fma(-s2_7, t456, s2_10)));
+    let t54_f = fma(-t468, t495, fma(-t463, t494, fma(-s2_7, t457, s2_11)));
+    let t497 = fma(-t472, t496, t54_f);
+    let t55_f = fma(-t469, t495, fma(-t464, t494, fma(-s2_7, t458, s2_12)));
+    let t498 = t477 * fma(-t476, t497, fma(-t473, t496, t55_f));
+    let t499 = fma(-t476, t498, t475 * t497);
+    let t500 = fma(-t473, t498, fma(-t472, t499, t471 * t496));
+    let t501 = fma(-t469, t498, fma(-t468, t499, fma(-t467, t500, t466 * t495)));
+    let t56_f = fma(-t463, t499, fma(-t462, t500, fma(-t461, t501, t460 * t494)));
+    let t502 = fma(-t464, t498, t56_f);
+    let t57_f = fma(-t456, t500, fma(-t455, t501, fma(-t454, t502, s2_7 * t453)));
+    let t503 = fma(-t458, t498, fma(-t457, t499, t57_f));
+    let t504 = fma(-s3_7, t454, s3_8);
+    let t505 = fma(-t461, t504, fma(-s3_7, t455, s3_9));
+    let t506 = fma(-t467, t505, fma(-t462, t504, fma(-s3_7, t456, s3_10)));
+    let t58_f = fma(-t468, t505, fma(-t463, t504, fma(-s3_7, t457, s3_11)));
+    let t507 = fma(-t472, t506, t58_f);
+    let t59_f = fma(-t469, t505, fma(-t464, t504, fma(-s3_7, t458, s3_12)));
+    let t508 = t477 * fma(-t476, t507, fma(-t473, t506, t59_f));
+    let t509 = fma(-t476, t508, t475 * t507);
+    let t510 = fma(-t473, t508, fma(-t472, t509, t471 * t506));
+    let t511 = fma(-t469, t508, fma(-t468, t509, fma(-t467, t510, t466 * t505)));
+    let t60_f = fma(-t463, t509, fma(-t462, t510, fma(-t461, t511, t460 * t504)));
+    let t512 = fma(-t464, t508, t60_f);
+    let t61_f = fma(-t456, t510, fma(-t455, t511, fma(-t454, t512, s3_7 * t453)));
+    let t513 = fma(-t458, t508, fma(-t457, t509, t61_f));
+    let t514 = fma(-s4_7, t454, s4_8);
+    let t515 = fma(-t461, t514, fma(-s4_7, t455, s4_9));
+    let t516 = fma(-t467, t515, fma(-t462, t514, fma(-s4_7, t456, s4_10)));
+    let t62_f = fma(-t468, t515, fma(-t463, t514, fma(-s4_7, t457, s4_11)));
+    let t517 = fma(-t472, t516, t62_f);
+    let t63_f = fma(-t469, t515, fma(-t464, t514, fma(-s4_7, t458, s4_12)));
+    let t518 = t477 * fma(-t476, t517, fma(-t473, t516, t63_f));
+    let t519 = fma(-t476, t518, t475 * t517);
+    let t520 = fma(-t473, t518, fma(-t472, t519, t471 * t516));
+    let t521 = fma(-t469, t518, fma(-t468, t519, fma(-t467, t520, t466 * t515)));
+    let t64_f = fma(-t463, t519, fma(-t462, t520, fma(-t461, t521, t460 * t514)));
+    let t522 = fma(-t464, t518, t64_f);
+    let t65_f = fma(-t456, t520, fma(-t455, t521, fma(-t454, t522, s4_7 * t453)));
+    let t523 = fma(-t458, t518, fma(-t457, t519, t65_f));
+    let t524 = fma(-s5_7, t454, s5_8);
+    let t525 = fma(-t461, t524, fma(-s5_7, t455, s5_9));
+    let t526 = fma(-t467, t525, fma(-t462, t524, fma(-s5_7, t456, s5_10)));
+    let t66_f = fma(-t468, t525, fma(-t463, t524, fma(-s5_7, t457, s5_11)));
+    let t527 = fma(-t472, t526, t66_f);
+    let t67_f = fma(-t469, t525, fma(-t464, t524, fma(-s5_7, t458, s5_12)));
+    let t528 = t477 * fma(-t476, t527, fma(-t473, t526, t67_f));
+    let t529 = fma(-t476, t528, t475 * t527);
+    let t530 = fma(-t473, t528, fma(-t472, t529, t471 * t526));
+    let t531 = fma(-t469, t528, fma(-t468, t529, fma(-t467, t530, t466 * t525)));
+    let t68_f = fma(-t463, t529, fma(-t462, t530, fma(-t461, t531, t460 * t524)));
+    let t532 = fma(-t464, t528, t68_f);
+    let t69_f = fma(-t456, t530, fma(-t455, t531, fma(-t454, t532, s5_7 * t453)));
+    let t533 = fma(-t458, t528, fma(-t457, t529, t69_f));
+    let t534 = fma(-s6_7, t454, s6_8);
+    let t535 = fma(-t461, t534, fma(-s6_7, t455, s6_9));
+    let t536 = fma(-t467, t535, fma(-t462, t534, fma(-s6_7, t456, s6_10)));
+    let t70_f = fma(-t468, t535, fma(-t463, t534, fma(-s6_7, t457, s6_11)));
+    let t537 = fma(-t472, t536, t70_f);
+    let t71_f = fma(-t469, t535, fma(-t464, t534, fma(-s6_7, t458, s6_12)));
+    let t538 = t477 * fma(-t476, t537, fma(-t473, t536, t71_f));
+    let t539 = fma(-t476, t538, t475 * t537);
+    let t540 = fma(-t473, t538, fma(-t472, t539, t471 * t536));
+    let t541 = fma(-t469, t538, fma(-t468, t539, fma(-t467, t540, t466 * t535)));
+    let t72_f = fma(-t463, t539, fma(-t462, t540, fma(-t461, t541, t460 * t534)));
+    let t542 = fma(-t464, t538, t72_f);
+    let t73_f = fma(-t456, t540, fma(-t455, t541, fma(-t454, t542, s6_7 * t453)));
+    let t543 = fma(-t458, t538, fma(-t457, t539, t73_f));
+    let t544 = fma(-s7_7, t454, s7_8);
+    let t545 = fma(-t461, t544, fma(-s7_7, t455, s7_9));
+    let t546 = fma(-t467, t545, fma(-t462, t544, fma(-s7_7, t456, s7_10)));
+    let t74_f = fma(-t468, t545, fma(-t463, t544, fma(-s7_7, t457, s7_11)));
+    let t547 = fma(-t472, t546, t74_f);
+    let t75_f = fma(-t469, t545, fma(-t464, t544, fma(-s7_7, t458, s7_12)));
+    let t548 = t477 * fma(-t476, t547, fma(-t473, t546, t75_f));
+    let t549 = fma(-t476, t548, t475 * t547);
+    let t550 = fma(-t473, t548, fma(-t472, t549, t471 * t546));
+    let t551 = fma(-t469, t548, fma(-t468, t549, fma(-t467, t550, t466 * t545)));
+    let t76_f = fma(-t463, t549, fma(-t462, t550, fma(-t461, t551, t460 * t544)));
+    let t552 = fma(-t464, t548, t76_f);
+    let t77_f = fma(-t456, t550, fma(-t455, t551, fma(-t454, t552, s7_7 * t453)));
+    let t553 = fma(-t458, t548, fma(-t457, t549, t77_f));
+    let t554 = fma(-s7_8, t454, s8_8);
+    let t555 = fma(-t461, t554, fma(-s7_8, t455, s8_9));
+    let t556 = fma(-t467, t555, fma(-t462, t554, fma(-s7_8, t456, s8_10)));
+    let t78_f = fma(-t468, t555, fma(-t463, t554, fma(-s7_8, t457, s8_11)));
+    let t557 = fma(-t472, t556, t78_f);
+    let t79_f = fma(-t469, t555, fma(-t464, t554, fma(-s7_8, t458, s8_12)));
+    let t558 = t477 * fma(-t476, t557, fma(-t473, t556, t79_f));
+    let t559 = fma(-t476, t558, t475 * t557);
+    let t560 = fma(-t473, t558, fma(-t472, t559, t471 * t556));
+    let t561 = fma(-t469, t558, fma(-t468, t559, fma(-t467, t560, t466 * t555)));
+    let t80_f = fma(-t463, t559, fma(-t462, t560, fma(-t461, t561, t460 * t554)));
+    let t562 = fma(-t464, t558, t80_f);
+    let t81_f = fma(-t456, t560, fma(-t455, t561, fma(-t454, t562, s7_8 * t453)));
+    let t563 = fma(-t458, t558, fma(-t457, t559, t81_f));
+    let t564 = fma(-s7_9, t454, s8_9);
+    let t565 = fma(-t461, t564, fma(-s7_9, t455, s9_9));
+    let t566 = fma(-t467, t565, fma(-t462, t564, fma(-s7_9, t456, s9_10)));
+    let t82_f = fma(-t468, t565, fma(-t463, t564, fma(-s7_9, t457, s9_11)));
+    let t567 = fma(-t472, t566, t82_f);
+    let t83_f = fma(-t469, t565, fma(-t464, t564, fma(-s7_9, t458, s9_12)));
+    let t568 = t477 * fma(-t476, t567, fma(-t473, t566, t83_f));
+    let t569 = fma(-t476, t568, t475 * t567);
+    let t570 = fma(-t473, t568, fma(-t472, t569, t471 * t566));
+    let t571 = fma(-t469, t568, fma(-t468, t569, fma(-t467, t570, t466 * t565)));
+    let t84_f = fma(-t463, t569, fma(-t462, t570, fma(-t461, t571, t460 * t564)));
+    let t572 = fma(-t464, t568, t84_f);
+    let t85_f = fma(-t456, t570, fma(-t455, t571, fma(-t454, t572, s7_9 * t453)));
+    let t573 = fma(-t458, t568, fma(-t457, t569, t85_f));
+    let t574 = fma(-s7_10, t454, s8_10);
+    let t575 = fma(-t461, t574, fma(-s7_10, t455, s9_10));
+    let t576 = fma(-t467, t575, fma(-t462, t574, fma(-s7_10, t456, s10_10)));
+    let t86_f = fma(-t468, t575, fma(-t463, t574, fma(-s7_10, t457, s10_11)));
+    let t577 = fma(-t472, t576, t86_f);
+    let t87_f = fma(-t469, t575, fma(-t464, t574, fma(-s7_10, t458, s10_12)));
+    let t578 = t477 * fma(-t476, t577, fma(-t473, t576, t87_f));
+    let t579 = fma(-t476, t578, t475 * t577);
+    let t580 = fma(-t473, t578, fma(-t472, t579, t471 * t576));
+    let t581 = fma(-t469, t578, fma(-t468, t579, fma(-t467, t580, t466 * t575)));
+    let t88_f = fma(-t463, t579, fma(-t462, t580, fma(-t461, t581, t460 * t574)));
+    let t582 = fma(-t464, t578, t88_f);
+    let t89_f = fma(-t456, t580, fma(-t455, t581, fma(-t454, t582, s7_10 * t453)));
+    let t583 = fma(-t458, t578, fma(-t457, t579, t89_f));
+    let t584 = fma(-s7_11, t454, s8_11);
+    let t585 = fma(-t461, t584, fma(-s7_11, t455, s9_11));
+    let t586 = fma(-t467, t585, fma(-t462, t584, fma(-s7_11, t456, s10_11)));
+    let t90_f = fma(-t468, t585, fma(-t463, t584, fma(-s7_11, t457, s11_11)));
+    let t587 = fma(-t472, t586, t90_f);
+    let t91_f = fma(-t469, t585, fma(-t464, t584, fma(-s7_11, t458, s11_12)));
+    let t588 = t477 * fma(-t476, t587, fma(-t473, t586, t91_f));
+    let t589 = fma(-t476, t588, t475 * t587);
+    let t590 = fma(-t473, t588, fma(-t472, t589, t471 * t586));
+    let t591 = fma(-t469, t588, fma(-t468, t589, fma(-t467, t590, t466 * t585)));
+    let t92_f = fma(-t463, t589, fma(-t462, t590, fma(-t461, t591, t460 * t584)));
+    let t592 = fma(-t464, t588, t92_f);
+    let t93_f = fma(-t456, t590, fma(-t455, t591, fma(-t454, t592, s7_11 * t453)));
+    let t593 = fma(-t458, t588, fma(-t457, t589, t93_f));
+    let t594 = fma(-s7_12, t454, s8_12);
+    let t595 = fma(-t461, t594, fma(-s7_12, t455, s9_12));
+    let t596 = fma(-t467, t595, fma(-t462, t594, fma(-s7_12, t456, s10_12)));
+    let t94_f = fma(-t468, t595, fma(-t463, t594, fma(-s7_12, t457, s11_12)));
+    let t597 = fma(-t472, t596, t94_f);
+    let t95_f = fma(-t469, t595, fma(-t464, t594, fma(-s7_12, t458, s12_12)));
+    let t598 = t477 * fma(-t476, t597, fma(-t473, t596, t95_f));
+    let t599 = fma(-t476, t598, t475 * t597);
+    let t600 = fma(-t473, t598, fma(-t472, t599, t471 * t596));
+    let t601 = fma(-t469, t598, fma(-t468, t599, fma(-t467, t600, t466 * t595)));
+    let t96_f = fma(-t463, t599, fma(-t462, t600, fma(-t461, t601, t460 * t594)));
+    let t602 = fma(-t464, t598, t96_f);
+    let t97_f = fma(-t456, t600, fma(-t455, t601, fma(-t454, t602, s7_12 * t453)));
+    let t603 = fma(-t458, t598, fma(-t457, t599, t97_f));
+    let t98_f = fma(
+        t480 * t491,
+        t491,
+        fma(t479 * t492, t492, fma(t478 * t493, t493, -p.q_weight[0])),
+    );
+    let t99_f = fma(
+        t481 * t490,
+        t500,
+        fma(t480 * t491, t501, fma(t479 * t492, t502, t478 * t493 * t503)),
+    );
+    let t100_f = fma(
+        t481 * t490,
+        t510,
+        fma(t480 * t491, t511, fma(t479 * t492, t512, t478 * t493 * t513)),
+    );
+    let t101_f = fma(
+        t481 * t490,
+        t520,
+        fma(t480 * t491, t521, fma(t479 * t492, t522, t478 * t493 * t523)),
+    );
+    let t102_f = fma(
+        t481 * t490,
+        t530,
+        fma(t480 * t491, t531, fma(t479 * t492, t532, t478 * t493 * t533)),
+    );
+    let t103_f = fma(
+        t481 * t490,
+        t540,
+        fma(t480 * t491, t541, fma(t479 * t492, t542, t478 * t493 * t543)),
+    );
+    let t104_f = fma(t389, t491, fma(t363, t492, fma(t343, t493, -s1_1)));
+    let t105_f = fma(t439, t488, fma(t423, t489, fma(t404, t490, t104_f)));
+    let t106_f = fma(
+        t480 * t491,
+        t551,
+        fma(t479 * t492, t552, fma(t478 * t493, t553, t105_f)),
+    );
+    let t107_f = fma(t393, t491, fma(t369, t492, fma(t348, t493, -s1_2)));
+    let t108_f = fma(t447, t488, fma(t428, t489, fma(t410, t490, t107_f)));
+    let t109_f = fma(
+        t480 * t491,
+        t561,
+        fma(t479 * t492, t562, fma(t478 * t493, t563, t108_f)),
+    );
+    let t110_f = fma(t395, t491, fma(t372, t492, fma(t352, t493, -s1_3)));
+    let t111_f = fma(t448, t488, fma(t430, t489, fma(t412, t490, t110_f)));
+    let t112_f = fma(
+        t480 * t491,
+        t571,
+        fma(t479 * t492, t572, fma(t478 * t493, t573, t111_f)),
+    );
+    let t113_f = fma(t397, t491, fma(t376, t492, fma(t355, t493, -s1_4)));
+    let t114_f = fma(t450, t488, fma(t432, t489, fma(t413, t490, t113_f)));
+    let t115_f = fma(
+        t480 * t491,
+        t581,
+        fma(t479 * t492, t582, fma(t478 * t493, t583, t114_f)),
+    );
+    let t116_f = fma(t398, t491, fma(t379, t492, fma(t357, t493, -s1_5)));
+    let t117_f = fma(t451, t488, fma(dq6 * t433, t489, fma(t416, t490, t116_f)));
+    let t118_f = fma(
+        t480 * t491,
+        t591,
+        fma(t479 * t492, t592, fma(t478 * t493, t593, t117_f)),
+    );
+    let t119_f = fma(t399, t491, fma(t384, t492, fma(t358, t493, -s1_6)));
+    let t120_f = fma(t478 * t493, t603, fma(t434, t489, fma(t418, t490, t119_f)));
+    let t121_f = fma(
+        t481 * t490,
+        t600,
+        fma(t480 * t491, t601, fma(t479 * t492, t602, t120_f)),
+    );
+    let t122_f = fma(
+        t480 * t501,
+        t501,
+        fma(t479 * t502, t502, fma(t478 * t503, t503, -p.q_weight[1])),
+    );
+    let t123_f = fma(
+        t481 * t500,
+        t510,
+        fma(t480 * t501, t511, fma(t479 * t502, t512, t478 * t503 * t513)),
+    );
+    let t124_f = fma(
+        t481 * t500,
+        t520,
+        fma(t480 * t501, t521, fma(t479 * t502, t522, t478 * t503 * t523)),
+    );
+    let t125_f = fma(
+        t481 * t500,
+        t530,
+        fma(t480 * t501, t531, fma(t479 * t502, t532, t478 * t503 * t533)),
+    );
+    let t126_f = fma(
+        t481 * t500,
+        t540,
+        fma(t480 * t501, t541, fma(t479 * t502, t542, t478 * t503 * t543)),
+    );
+    let t127_f = fma(t389, t501, fma(t363, t502, fma(t343, t503, -s1_2)));
+    let t128_f = fma(t439, t498, fma(t423, t499, fma(t404, t500, t127_f)));
+    let t129_f = fma(
+        t480 * t501,
+        t551,
+        fma(t479 * t502, t552, fma(t478 * t503, t553, t128_f)),
+    );
+    let t130_f = fma(t393, t501, fma(t369, t502, fma(t348, t503, -s2_2)));
+    let t131_f = fma(t447, t498, fma(t428, t499, fma(t410, t500, t130_f)));
+    let t132_f = fma(
+        t480 * t501,
+        t561,
+        fma(t479 * t502, t562, fma(t478 * t503, t563, t131_f)),
+    );
+    let t133_f = fma(t395, t501, fma(t372, t502, fma(t352, t503, -s2_3)));
+    let t134_f = fma(t448, t498, fma(t430, t499, fma(t412, t500, t133_f)));
+    let t135_f = fma(
+        t480 * t501,
+        t571,
+        fma(t479 * t502, t572, fma(t478 * t503, t573, t134_f)),
+    );
+    let t136_f = fma(t397, t501, fma(t376, t502, fma(t355, t503, -s2_4)));
+    let t137_f = fma(t450, t498, fma(t432, t499, fma(t413, t500, t136_f)));
+    let t138_f = fma(
+        t480 * t501,
+        t581,
+        fma(t479 * t502, t582, fma(t478 * t503, t583, t137_f)),
+    );
+    let t139_f = fma(t398, t501, fma(t379, t502, fma(t357, t503, -s2_5)));
+    let t140_f = fma(t451, t498, fma(dq6 * t433, t499, fma(t416, t500, t139_f)));
+    let t141_f = fma(
+        t480 * t501,
+        t591,
+        fma(t479 * t502, t592, fma(t478 * t503, t593, t140_f)),
+    );
+    let t142_f = fma(t399, t501, fma(t384, t502, fma(t358, t503, -s2_6)));
+    let t143_f = fma(t478 * t503, t603, fma(t434, t499, fma(t418, t500, t142_f)));
+    let t144_f = fma(
+        t481 * t500,
+        t600,
+        fma(t480 * t501, t601, fma(t479 * t502, t602, t143_f)),
+    );
+    let t145_f = fma(
+        t480 * t511,
+        t511,
+        fma(t479 * t512, t512, fma(t478 * t513, t513, -p.q_weight[2])),
+    );
+    let t146_f = fma(
+        t481 * t510,
+        t520,
+        fma(t480 * t511, t521, fma(t479 * t512, t522, t478 * t513 * t523)),
+    );
+    let t147_f = fma(
+        t481 * t510,
+        t530,
+        fma(t480 * t511, t531, fma(t479 * t512, t532, t478 * t513 * t533)),
+    );
+    let t148_f = fma(
+        t481 * t510,
+        t540,
+        fma(t480 * t511, t541, fma(t479 * t512, t542, t478 * t513 * t543)),
+    );
+    let t149_f = fma(t389, t511, fma(t363, t512, fma(t343, t513, -s1_3)));
+    let t150_f = fma(t439, t508, fma(t423, t509, fma(t404, t510, t149_f)));
+    let t151_f = fma(
+        t480 * t511,
+        t551,
+        fma(t479 * t512, t552, fma(t478 * t513, t553, t150_f)),
+    );
+    let t152_f = fma(t393, t511, fma(t369, t512, fma(t348, t513, -s2_3)));
+    let t153_f = fma(t447, t508, fma(t428, t509, fma(t410, t510, t152_f)));
+    let t154_f = fma(
+        t480 * t511,
+        t561,
+        fma(t479 * t512, t562, fma(t478 * t513, t563, t153_f)),
+    );
+    let t155_f = fma(t395, t511, fma(t372, t512, fma(t352, t513, -s3_3)));
+    let t156_f = fma(t448, t508, fma(t430, t509, fma(t412, t510, t155_f)));
+    let t157_f = fma(
+        t480 * t511,
+        t571,
+        fma(t479 * t512, t572, fma(t478 * t513, t573, t156_f)),
+    );
+    let t158_f = fma(t397, t511, fma(t376, t512, fma(t355, t513, -s3_4)));
+    let t159_f = fma(t450, t508, fma(t432, t509, fma(t413, t510, t158_f)));
+    let t160_f = fma(
+        t480 * t511,
+        t581,
+        fma(t479 * t512, t582, fma(t478 * t513, t583, t159_f)),
+    );
+    let t161_f = fma(t398, t511, fma(t379, t512, fma(t357, t513, -s3_5)));
+    let t162_f = fma(t451, t508, fma(dq6 * t433, t509, fma(t416, t510, t161_f)));
+    let t163_f = fma(
+        t480 * t511,
+        t591,
+        fma(t479 * t512, t592, fma(t478 * t513, t593, t162_f)),
+    );
+    let t164_f = fma(t399, t511, fma(t384, t512, fma(t358, t513, -s3_6)));
+    let t165_f = fma(t478 * t513, t603, fma(t434, t509, fma(t418, t510, t164_f)));
+    let t166_f = fma(
+        t481 * t510,
+        t600,
+        fma(t480 * t511, t601, fma(t479 * t512, t602, t165_f)),
+    );
+    let t167_f = fma(
+        t480 * t521,
+        t521,
+        fma(t479 * t522, t522, fma(t478 * t523, t523, -p.q_weight[3])),
+    );
+    let t168_f = fma(
+        t481 * t520,
+        t530,
+        fma(t480 * t521, t531, fma(t479 * t522, t532, t478 * t523 * t533)),
+    );
+    let t169_f = fma(
+        t481 * t520,
+        t540,
+        fma(t480 * t521, t541, fma(t479 * t522, t542, t478 * t523 * t543)),
+    );
+    let t170_f = fma(t389, t521, fma(t363, t522, fma(t343, t523, -s1_4)));
+    let t171_f = fma(t439, t518, fma(t423, t519, fma(t404, t520, t170_f)));
+    let t172_f = fma(
+        t480 * t521,
+        t551,
+        fma(t479 * t522, t552, fma(t478 * t523, t553, t171_f)),
+    );
+    let t173_f = fma(t393, t521, fma(t369, t522, fma(t348, t523, -s2_4)));
+    let t174_f = fma(t447, t518, fma(t428, t519, fma(t410, t520, t173_f)));
+    let t175_f = fma(
+        t480 * t521,
+        t561,
+        fma(t479 * t522, t562, fma(t478 * t523, t563, t174_f)),
+    );
+    let t176_f = fma(t395, t521, fma(t372, t522, fma(t352, t523, -s3_4)));
+    let t177_f = fma(t448, t518, fma(t430, t519, fma(t412, t520, t176_f)));
+    let t178_f = fma(
+        t480 * t521,
+        t571,
+        fma(t479 * t522, t572, fma(t478 * t523, t573, t177_f)),
+    );
+    let t179_f = fma(t397, t521, fma(t376, t522, fma(t355, t523, -s4_4)));
+    let t180_f = fma(t450, t518, fma(t432, t519, fma(t413, t520, t179_f)));
+    let t181_f = fma(
+        t480 * t521,
+        t581,
+        fma(t479 * t522, t582, fma(t478 * t523, t583, t180_f)),
+    );
+    let t182_f = fma(t398, t521, fma(t379, t522, fma(t357, t523, -s4_5)));
+    let t183_f = fma(t451, t518, fma(dq6 * t433, t519, fma(t416, t520, t182_f)));
+    let t184_f = fma(
+        t480 * t521,
+        t591,
+        fma(t479 * t522, t592, fma(t478 * t523, t593, t183_f)),
+    );
+    let t185_f = fma(t399, t521, fma(t384, t522, fma(t358, t523, -s4_6)));
+    let t186_f = fma(t478 * t523, t603, fma(t434, t519, fma(t418, t520, t185_f)));
+    let t187_f = fma(
+        t481 * t520,
+        t600,
+        fma(t480 * t521, t601, fma(t479 * t522, t602, t186_f)),
+    );
+    let t188_f = fma(
+        t480 * t531,
+        t531,
+        fma(t479 * t532, t532, fma(t478 * t533, t533, -p.q_weight[4])),
+    );
+    let t189_f = fma(
+        t481 * t530,
+        t540,
+        fma(t480 * t531, t541, fma(t479 * t532, t542, t478 * t533 * t543)),
+    );
+    let t190_f = fma(t389, t531, fma(t363, t532, fma(t343, t533, -s1_5)));
+    let t191_f = fma(t439, t528, fma(t423, t529, fma(t404, t530, t190_f)));
+    let t192_f = fma(
+        t480 * t531,
+        t551,
+        fma(t479 * t532, t552, fma(t478 * t533, t553, t191_f)),
+    );
+    let t193_f = fma(t393, t531, fma(t369, t532, fma(t348, t533, -s2_5)));
+    let t194_f = fma(t447, t528, fma(t428, t529, fma(t410, t530, t193_f)));
+    let t195_f = fma(
+        t480 * t531,
+        t561,
+        fma(t479 * t532, t562, fma(t478 * t533, t563, t194_f)),
+    );
+    let t196_f = fma(t395, t531, fma(t372, t532, fma(t352, t533, -s3_5)));
+    let t197_f = fma(t448, t528, fma(t430, t529, fma(t412, t530, t196_f)));
+    let t198_f = fma(
+        t480 * t531,
+        t571,
+        fma(t479 * t532, t572, fma(t478 * t533, t573, t197_f)),
+    );
+    let t199_f = fma(t397, t531, fma(t376, t532, fma(t355, t533, -s4_5)));
+    let t200_f = fma(t450, t528, fma(t432, t529, fma(t413, t530, t199_f)));
+    let t201_f = fma(
+        t480 * t531,
+        t581,
+        fma(t479 * t532, t582, fma(t478 * t533, t583, t200_f)),
+    );
+    let t202_f = fma(t398, t531, fma(t379, t532, fma(t357, t533, -s5_5)));
+    let t203_f = fma(t451, t528, fma(dq6 * t433, t529, fma(t416, t530, t202_f)));
+    let t204_f = fma(
+        t480 * t531,
+        t591,
+        fma(t479 * t532, t592, fma(t478 * t533, t593, t203_f)),
+    );
+    let t205_f = fma(t399, t531, fma(t384, t532, fma(t358, t533, -s5_6)));
+    let t206_f = fma(t478 * t533, t603, fma(t434, t529, fma(t418, t530, t205_f)));
+    let t207_f = fma(
+        t481 * t530,
+        t600,
+        fma(t480 * t531, t601, fma(t479 * t532, t602, t206_f)),
+    );
+    let t208_f = fma(
+        t480 * t541,
+        t541,
+        fma(t479 * t542, t542, fma(t478 * t543, t543, -p.q_weight[5])),
+    );
+    let t209_f = fma(t389, t541, fma(t363, t542, fma(t343, t543, -s1_6)));
+    let t210_f = fma(t439, t538, fma(t423, t539, fma(t404, t540, t209_f)));
+    let t211_f = fma(
+        t480 * t541,
+        t551,
+        fma(t479 * t542, t552, fma(t478 * t543, t553, t210_f)),
+    );
+    let t212_f = fma(t393, t541, fma(t369, t542, fma(t348, t543, -s2_6)));
+    let t213_f = fma(t447, t538, fma(t428, t539, fma(t410, t540, t212_f)));
+    let t214_f = fma(
+        t480 * t541,
+        t561,
+        fma(t479 * t542, t562, fma(t478 * t543, t563, t213_f)),
+    );
+    let t215_f = fma(t395, t541, fma(t372, t542, fma(t352, t543, -s3_6)));
+    let t216_f = fma(t448, t538, fma(t430, t539, fma(t412, t540, t215_f)));
+    let t217_f = fma(
+        t480 * t541,
+        t571,
+        fma(t479 * t542, t572, fma(t478 * t543, t573, t216_f)),
+    );
+    let t218_f = fma(t397, t541, fma(t376, t542, fma(t355, t543, -s4_6)));
+    let t219_f = fma(t450, t538, fma(t432, t539, fma(t413, t540, t218_f)));
+    let t220_f = fma(
+        t480 * t541,
+        t581,
+        fma(t479 * t542, t582, fma(t478 * t543, t583, t219_f)),
+    );
+    let t221_f = fma(t398, t541, fma(t379, t542, fma(t357, t543, -s5_6)));
+    let t222_f = fma(t451, t538, fma(dq6 * t433, t539, fma(t416, t540, t221_f)));
+    let t223_f = fma(
+        t480 * t541,
+        t591,
+        fma(t479 * t542, t592, fma(t478 * t543, t593, t222_f)),
+    );
+    let t224_f = fma(t399, t541, fma(t384, t542, fma(t358, t543, -s6_6)));
+    let t225_f = fma(t478 * t543, t603, fma(t434, t539, fma(t418, t540, t224_f)));
+    let t226_f = fma(
+        t481 * t540,
+        t600,
+        fma(t480 * t541, t601, fma(t479 * t542, t602, t225_f)),
+    );
+    let t227_f = fma(
+        2.0 * t389,
+        t551,
+        fma(2.0 * t363, t552, fma(-2.0, s1_7, 2.0 * t343 * t553) - p.q_weight[6]),
+    );
+    let t228_f = fma(
+        2.0 * t439,
+        t548,
+        fma(2.0 * t423, t549, fma(2.0 * t404, t550, t227_f)),
+    );
+    let t229_f = fma(
+        t480 * t551,
+        t551,
+        fma(t479 * t552, t552, fma(t478 * t553, t553, t228_f)),
+    );
+    let t230_f = fma(t393, t551, fma(t369, t552, fma(t348, t553, -s1_8) - s2_7));
+    let t231_f = fma(t447, t548, fma(t428, t549, fma(t410, t550, t230_f)));
+    let t232_f = fma(t389, t561, fma(t363, t562, fma(t343, t563, t231_f)));
+    let t233_f = fma(t439, t558, fma(t423, t559, fma(t404, t560, t232_f)));
+    let t234_f = fma(
+        t480 * t551,
+        t561,
+        fma(t479 * t552, t562, fma(t478 * t553, t563, t233_f)),
+    );
+    let t235_f = fma(t395, t551, fma(t372, t552, fma(t352, t553, -s1_9) - s3_7));
+    let t236_f = fma(t448, t548, fma(t430, t549, fma(t412, t550, t235_f)));
+    let t237_f = fma(t389, t571, fma(t363, t572, fma(t343, t573, t236_f)));
+    let t238_f = fma(t439, t568, fma(t423, t569, fma(t404, t570, t237_f)));
+    let t239_f = fma(
+        t480 * t551,
+        t571,
+        fma(t479 * t552, t572, fma(t478 * t553, t573, t238_f)),
+    );
+    let t240_f = fma(t397, t551, fma(t376, t552, fma(t355, t553, -s1_10) - s4_7));
+    let t241_f = fma(t450, t548, fma(t432, t549, fma(t413, t550, t240_f)));
+    let t242_f = fma(t389, t581, fma(t363, t582, fma(t343, t583, t241_f)));
+    let t243_f = fma(t439, t578, fma(t423, t579, fma(t404, t580, t242_f)));
+    let t244_f = fma(
+        t480 * t551,
+        t581,
+        fma(t479 * t552, t582, fma(t478 * t553, t583, t243_f)),
+    );
+    let t245_f = fma(t398, t551, fma(t379, t552, fma(t357, t553, -s1_11) - s5_7));
+    let t246_f = fma(t451, t548, fma(dq6 * t433, t549, fma(t416, t550, t245_f)));
+    let t247_f = fma(t389, t591, fma(t363, t592, fma(t343, t593, t246_f)));
+    let t248_f = fma(t439, t588, fma(t423, t589, fma(t404, t590, t247_f)));
+    let t249_f = fma(
+        t480 * t551,
+        t591,
+        fma(t479 * t552, t592, fma(t478 * t553, t593, t248_f)),
+    );
+    let t250_f = fma(t399, t551, fma(t384, t552, fma(t358, t553, -s1_12) - s6_7));
+    let t251_f = fma(t343, t603, fma(t434, t549, fma(t418, t550, t250_f)));
+    let t252_f = fma(t404, t600, fma(t389, t601, fma(t363, t602, t251_f)));
+    let t253_f = fma(t478 * t553, t603, fma(t439, t598, fma(t423, t599, t252_f)));
+    let t254_f = fma(
+        t481 * t550,
+        t600,
+        fma(t480 * t551, t601, fma(t479 * t552, t602, t253_f)),
+    );
+    let t255_f = fma(
+        2.0 * t393,
+        t561,
+        fma(2.0 * t369, t562, fma(-2.0, s2_8, 2.0 * t348 * t563) - p.q_weight[7]),
+    );
+    let t256_f = fma(
+        2.0 * t447,
+        t558,
+        fma(2.0 * t428, t559, fma(2.0 * t410, t560, t255_f)),
+    );
+    let t257_f = fma(
+        t480 * t561,
+        t561,
+        fma(t479 * t562, t562, fma(t478 * t563, t563, t256_f)),
+    );
+    let t258_f = fma(t395, t561, fma(t372, t562, fma(t352, t563, -s2_9) - s3_8));
+    let t259_f = fma(t448, t558, fma(t430, t559, fma(t412, t560, t258_f)));
+    let t260_f = fma(t393, t571, fma(t369, t572, fma(t348, t573, t259_f)));
+    let t261_f = fma(t447, t568, fma(t428, t569, fma(t410, t570, t260_f)));
+    let t262_f = fma(
+        t480 * t561,
+        t571,
+        fma(t479 * t562, t572, fma(t478 * t563, t573, t261_f)),
+    );
+    let t263_f = fma(t397, t561, fma(t376, t562, fma(t355, t563, -s2_10) - s4_8));
+    let t264_f = fma(t450, t558, fma(t432, t559, fma(t413, t560, t263_f)));
+    let t265_f = fma(t393, t581, fma(t369, t582, fma(t348, t583, t264_f)));
+    let t266_f = fma(t447, t578, fma(t428, t579, fma(t410, t580, t265_f)));
+    let t267_f = fma(
+        t480 * t561,
+        t581,
+        fma(t479 * t562, t582, fma(t478 * t563, t583, t266_f)),
+    );
+    let t268_f = fma(t398, t561, fma(t379, t562, fma(t357, t563, -s2_11) - s5_8));
+    let t269_f = fma(t451, t558, fma(dq6 * t433, t559, fma(t416, t560, t268_f)));
+    let t270_f = fma(t393, t591, fma(t369, t592, fma(t348, t593, t269_f)));
+    let t271_f = fma(t447, t588, fma(t428, t589, fma(t410, t590, t270_f)));
+    let t272_f = fma(
+        t480 * t561,
+        t591,
+        fma(t479 * t562, t592, fma(t478 * t563, t593, t271_f)),
+    );
+    let t273_f = fma(t399, t561, fma(t384, t562, fma(t358, t563, -s2_12) - s6_8));
+    let t274_f = fma(t348, t603, fma(t434, t559, fma(t418, t560, t273_f)));
+    let t275_f = fma(t410, t600, fma(t393, t601, fma(t369, t602, t274_f)));
+    let t276_f = fma(t478 * t563, t603, fma(t447, t598, fma(t428, t599, t275_f)));
+    let t277_f = fma(
+        t481 * t560,
+        t600,
+        fma(t480 * t561, t601, fma(t479 * t562, t602, t276_f)),
+    );
+    let t278_f = fma(
+        2.0 * t395,
+        t571,
+        fma(2.0 * t372, t572, fma(-2.0, s3_9, 2.0 * t352 * t573) - p.q_weight[8]),
+    );
+    let t279_f = fma(
+        2.0 * t448,
+        t568,
+        fma(2.0 * t430, t569, fma(2.0 * t412, t570, t278_f)),
+    );
+    let t280_f = fma(
+        t480 * t571,
+        t571,
+        fma(t479 * t572, t572, fma(t478 * t573, t573, t279_f)),
+    );
+    let t281_f = fma(t397, t571, fma(t376, t572, fma(t355, t573, -s3_10) - s4_9));
+    let t282_f = fma(t450, t568, fma(t432, t569, fma(t413, t570, t281_f)));
+    let t283_f = fma(t395, t581, fma(t372, t582, fma(t352, t583, t282_f)));
+    let t284_f = fma(t448, t578, fma(t430, t579, fma(t412, t580, t283_f)));
+    let t285_f = fma(
+        t480 * t571,
+        t581,
+        fma(t479 * t572, t582, fma(t478 * t573, t583, t284_f)),
+    );
+    let t286_f = fma(t398, t571, fma(t379, t572, fma(t357, t573, -s3_11) - s5_9));
+    let t287_f = fma(t451, t568, fma(dq6 * t433, t569, fma(t416, t570, t286_f)));
+    let t288_f = fma(t395, t591, fma(t372, t592, fma(t352, t593, t287_f)));
+    let t289_f = fma(t448, t588, fma(t430, t589, fma(t412, t590, t288_f)));
+    let t290_f = fma(
+        t480 * t571,
+        t591,
+        fma(t479 * t572, t592, fma(t478 * t573, t593, t289_f)),
+    );
+    let t291_f = fma(t399, t571, fma(t384, t572, fma(t358, t573, -s3_12) - s6_9));
+    let t292_f = fma(t352, t603, fma(t434, t569, fma(t418, t570, t291_f)));
+    let t293_f = fma(t412, t600, fma(t395, t601, fma(t372, t602, t292_f)));
+    let t294_f = fma(t478 * t573, t603, fma(t448, t598, fma(t430, t599, t293_f)));
+    let t295_f = fma(
+        t481 * t570,
+        t600,
+        fma(t480 * t571, t601, fma(t479 * t572, t602, t294_f)),
+    );
+    let t296_f = fma(
+        2.0 * t397,
+        t581,
+        fma(2.0 * t376, t582, fma(-2.0, s4_10, 2.0 * t355 * t583) - p.q_weight[9]),
+    );
+    let t297_f = fma(
+        2.0 * t450,
+        t578,
+        fma(2.0 * t432, t579, fma(2.0 * t413, t580, t296_f)),
+    );
+    let t298_f = fma(
+        t480 * t581,
+        t581,
+        fma(t479 * t582, t582, fma(t478 * t583, t583, t297_f)),
+    );
+    let t299_f = fma(t398, t581, fma(t379, t582, fma(t357, t583, -s4_11) - s5_10));
+    let t300_f = fma(t451, t578, fma(dq6 * t433, t579, fma(t416, t580, t299_f)));
+    let t301_f = fma(t397, t591, fma(t376, t592, fma(t355, t593, t300_f)));
+    let t302_f = fma(t450, t588, fma(t432, t589, fma(t413, t590, t301_f)));
+    let t303_f = fma(
+        t480 * t581,
+        t591,
+        fma(t479 * t582, t592, fma(t478 * t583, t593, t302_f)),
+    );
+    let t304_f = fma(t399, t581, fma(t384, t582, fma(t358, t583, -s4_12) - s6_10));
+    let t305_f = fma(t355, t603, fma(t434, t579, fma(t418, t580, t304_f)));
+    let t306_f = fma(t413, t600, fma(t397, t601, fma(t376, t602, t305_f)));
+    let t307_f = fma(t478 * t583, t603, fma(t450, t598, fma(t432, t599, t306_f)));
+    let t308_f = fma(
+        t481 * t580,
+        t600,
+        fma(t480 * t581, t601, fma(t479 * t582, t602, t307_f)),
+    );
+    let t309_f = fma(
+        2.0 * t398,
+        t591,
+        fma(2.0 * t379, t592, fma(-2.0, s5_11, 2.0 * t357 * t593) - p.q_weight[10]),
+    );
+    let t310_f = fma(
+        2.0 * t451,
+        t588,
+        fma(2.0 * dq6 * t433, t589, fma(2.0 * t416, t590, t309_f)),
+    );
+    let t311_f = fma(
+        t480 * t591,
+        t591,
+        fma(t479 * t592, t592, fma(t478 * t593, t593, t310_f)),
+    );
+    let t312_f = fma(t399, t591, fma(t384, t592, fma(t358, t593, -s5_12) - s6_11));
+    let t313_f = fma(t357, t603, fma(t434, t589, fma(t418, t590, t312_f)));
+    let t314_f = fma(t416, t600, fma(t398, t601, fma(t379, t602, t313_f)));
+    let t315_f = fma(t478 * t593, t603, fma(t451, t598, fma(dq6 * t433, t599, t314_f)));
+    let t316_f = fma(
+        t481 * t590,
+        t600,
+        fma(t480 * t591, t601, fma(t479 * t592, t602, t315_f)),
+    );
+    let t317_f = fma(
+        2.0 * t399,
+        t601,
+        fma(2.0 * t384, t602, fma(-2.0, s6_12, 2.0 * t358 * t603) - p.q_weight[11]),
+    );
+    let t318_f = fma(
+        t478 * t603,
+        t603,
+        fma(2.0 * t434, t599, fma(2.0 * t418, t600, t317_f)),
+    );
+    let t319_f = fma(
+        t481 * t600,
+        t600,
+        fma(t480 * t601, t601, fma(t479 * t602, t602, t318_f)),
+    );
     [
-        t478 * t493 * t493 - p.q_weight[0] + t479 * t492 * t492 + t480 * t491 * t491
-            + t481 * t490 * t490 + t482 * t489 * t489 + t483 * t488 * t488,
-        t478 * t493 * t503 + t479 * t492 * t502 + t480 * t491 * t501 + t481 * t490 * t500
-            + t482 * t489 * t499 + t483 * t488 * t498,
-        t478 * t493 * t513 + t479 * t492 * t512 + t480 * t491 * t511 + t481 * t490 * t510
-            + t482 * t489 * t509 + t483 * t488 * t508,
-        t478 * t493 * t523 + t479 * t492 * t522 + t480 * t491 * t521 + t481 * t490 * t520
-            + t482 * t489 * t519 + t483 * t488 * t518,
-        t478 * t493 * t533 + t479 * t492 * t532 + t480 * t491 * t531 + t481 * t490 * t530
-            + t482 * t489 * t529 + t483 * t488 * t528,
-        t478 * t493 * t543 + t479 * t492 * t542 + t480 * t491 * t541 + t481 * t490 * t540
-            + t482 * t489 * t539 + t483 * t488 * t538,
-        t343 * t493 - s1_1 + t363 * t492 + t389 * t491 + t404 * t490 + t423 * t489
-            + t439 * t488 + t478 * t493 * t553 + t479 * t492 * t552 + t480 * t491 * t551
-            + t481 * t490 * t550 + t482 * t489 * t549 + t483 * t488 * t548,
-        t348 * t493 - s1_2 + t369 * t492 + t393 * t491 + t410 * t490 + t428 * t489
-            + t447 * t488 + t478 * t493 * t563 + t479 * t492 * t562 + t480 * t491 * t561
-            + t481 * t490 * t560 + t482 * t489 * t559 + t483 * t488 * t558,
-        t352 * t493 - s1_3 + t372 * t492 + t395 * t491 + t412 * t490 + t430 * t489
-            + t448 * t488 + t478 * t493 * t573 + t479 * t492 * t572 + t480 * t491 * t571
-            + t481 * t490 * t570 + t482 * t489 * t569 + t483 * t488 * t568,
-        t355 * t493 - s1_4 + t376 * t492 + t397 * t491 + t413 * t490 + t432 * t489
-            + t450 * t488 + t478 * t493 * t583 + t479 * t492 * t582 + t480 * t491 * t581
-            + t481 * t490 * t580 + t482 * t489 * t579 + t483 * t488 * t578,
-        t357 * t493 - s1_5 + t379 * t492 + t398 * t491 + t416 * t490 + dq6 * t433 * t489
-            + t451 * t488 + t478 * t493 * t593 + t479 * t492 * t592 + t480 * t491 * t591
-            + t481 * t490 * t590 + t482 * t489 * t589 + t483 * t488 * t588,
-        t358 * t493 - s1_6 + t384 * t492 + t399 * t491 + t418 * t490 + t434 * t489
-            + t478 * t493 * t603 + t479 * t492 * t602 + t480 * t491 * t601
-            + t481 * t490 * t600 + t482 * t489 * t599 + t483 * t488 * t598,
-        t478 * t503 * t503 - p.q_weight[1] + t479 * t502 * t502 + t480 * t501 * t501
-            + t481 * t500 * t500 + t482 * t499 * t499 + t483 * t498 * t498,
-        t478 * t503 * t513 + t479 * t502 * t512 + t480 * t501 * t511 + t481 * t500 * t510
-            + t482 * t499 * t509 + t483 * t498 * t508,
-        t478 * t503 * t523 + t479 * t502 * t522 + t480 * t501 * t521 + t481 * t500 * t520
-            + t482 * t499 * t519 + t483 * t498 * t518,
-        t478 * t503 * t533 + t479 * t502 * t532 + t480 * t501 * t531 + t481 * t500 * t530
-            + t482 * t499 * t529 + t483 * t498 * t528,
-        t478 * t503 * t543 + t479 * t502 * t542 + t480 * t501 * t541 + t481 * t500 * t540
-            + t482 * t499 * t539 + t483 * t498 * t538,
-        t343 * t503 - s1_2 + t363 * t502 + t389 * t501 + t404 * t500 + t423 * t499
-            + t439 * t498 + t478 * t503 * t553 + t479 * t502 * t552 + t480 * t501 * t551
-            + t481 * t500 * t550 + t482 * t499 * t549 + t483 * t498 * t548,
-        t348 * t503 - s2_2 + t369 * t502 + t393 * t501 + t410 * t500 + t428 * t499
-            + t447 * t498 + t478 * t503 * t563 + t479 * t502 * t562 + t480 * t501 * t561
-            + t481 * t500 * t560 + t482 * t499 * t559 + t483 * t498 * t558,
-        t352 * t503 - s2_3 + t372 * t502 + t395 * t501 + t412 * t500 + t430 * t499
-            + t448 * t498 + t478 * t503 * t573 + t479 * t502 * t572 + t480 * t501 * t571
-            + t481 * t500 * t570 + t482 * t499 * t569 + t483 * t498 * t568,
-        t355 * t503 - s2_4 + t376 * t502 + t397 * t501 + t413 * t500 + t432 * t499
-            + t450 * t498 + t478 * t503 * t583 + t479 * t502 * t582 + t480 * t501 * t581
-            + t481 * t500 * t580 + t482 * t499 * t579 + t483 * t498 * t578,
-        t357 * t503 - s2_5 + t379 * t502 + t398 * t501 + t416 * t500 + dq6 * t433 * t499
-            + t451 * t498 + t478 * t503 * t593 + t479 * t502 * t592 + t480 * t501 * t591
-            + t481 * t500 * t590 + t482 * t499 * t589 + t483 * t498 * t588,
-        t358 * t503 - s2_6 + t384 * t502 + t399 * t501 + t418 * t500 + t434 * t499
-            + t478 * t503 * t603 + t479 * t502 * t602 + t480 * t501 * t601
-            + t481 * t500 * t600 + t482 * t499 * t599 + t483 * t498 * t598,
-        t478 * t513 * t513 - p.q_weight[2] + t479 * t512 * t512 + t480 * t511 * t511
-            + t481 * t510 * t510 + t482 * t509 * t509 + t483 * t508 * t508,
-        t478 * t513 * t523 + t479 * t512 * t522 + t480 * t511 * t521 + t481 * t510 * t520
-            + t482 * t509 * t519 + t483 * t508 * t518,
-        t478 * t513 * t533 + t479 * t512 * t532 + t480 * t511 * t531 + t481 * t510 * t530
-            + t482 * t509 * t529 + t483 * t508 * t528,
-        t478 * t513 * t543 + t479 * t512 * t542 + t480 * t511 * t541 + t481 * t510 * t540
-            + t482 * t509 * t539 + t483 * t508 * t538,
-        t343 * t513 - s1_3 + t363 * t512 + t389 * t511 + t404 * t510 + t423 * t509
-            + t439 * t508 + t478 * t513 * t553 + t479 * t512 * t552 + t480 * t511 * t551
-            + t481 * t510 * t550 + t482 * t509 * t549 + t483 * t508 * t548,
-        t348 * t513 - s2_3 + t369 * t512 + t393 * t511 + t410 * t510 + t428 * t509
-            + t447 * t508 + t478 * t513 * t563 + t479 * t512 * t562 + t480 * t511 * t561
-            + t481 * t510 * t560 + t482 * t509 * t559 + t483 * t508 * t558,
-        t352 * t513 - s3_3 + t372 * t512 + t395 * t511 + t412 * t510 + t430 * t509
-            + t448 * t508 + t478 * t513 * t573 + t479 * t512 * t572 + t480 * t511 * t571
-            + t481 * t510 * t570 + t482 * t509 * t569 + t483 * t508 * t568,
-        t355 * t513 - s3_4 + t376 * t512 + t397 * t511 + t413 * t510 + t432 * t509
-            + t450 * t508 + t478 * t513 * t583 + t479 * t512 * t582 + t480 * t511 * t581
-            + t481 * t510 * t580 + t482 * t509 * t579 + t483 * t508 * t578,
-        t357 * t513 - s3_5 + t379 * t512 + t398 * t511 + t416 * t510 + dq6 * t433 * t509
-            + t451 * t508 + t478 * t513 * t593 + t479 * t512 * t592 + t480 * t511 * t591
-            + t481 * t510 * t590 + t482 * t509 * t589 + t483 * t508 * t588,
-        t358 * t513 - s3_6 + t384 * t512 + t399 * t511 + t418 * t510 + t434 * t509
-            + t478 * t513 * t603 + t479 * t512 * t602 + t480 * t511 * t601
-            + t481 * t510 * t600 + t482 * t509 * t599 + t483 * t508 * t598,
-        t478 * t523 * t523 - p.q_weight[3] + t479 * t522 * t522 + t480 * t521 * t521
-            + t481 * t520 * t520 + t482 * t519 * t519 + t483 * t518 * t518,
-        t478 * t523 * t533 + t479 * t522 * t532 + t480 * t521 * t531 + t481 * t520 * t530
-            + t482 * t519 * t529 + t483 * t518 * t528,
-        t478 * t523 * t543 + t479 * t522 * t542 + t480 * t521 * t541 + t481 * t520 * t540
-            + t482 * t519 * t539 + t483 * t518 * t538,
-        t343 * t523 - s1_4 + t363 * t522 + t389 * t521 + t404 * t520 + t423 * t519
-            + t439 * t518 + t478 * t523 * t553 + t479 * t522 * t552 + t480 * t521 * t551
-            + t481 * t520 * t550 + t482 * t519 * t549 + t483 * t518 * t548,
-        t348 * t523 - s2_4 + t369 * t522 + t393 * t521 + t410 * t520 + t428 * t519
-            + t447 * t518 + t478 * t523 * t563 + t479 * t522 * t562 + t480 * t521 * t561
-            + t481 * t520 * t560 + t482 * t519 * t559 + t483 * t518 * t558,
-        t352 * t523 - s3_4 + t372 * t522 + t395 * t521 + t412 * t520 + t430 * t519
-            + t448 * t518 + t478 * t523 * t573 + t479 * t522 * t572 + t480 * t521 * t571
-            + t481 * t520 * t570 + t482 * t519 * t569 + t483 * t518 * t568,
-        t355 * t523 - s4_4 + t376 * t522 + t397 * t521 + t413 * t520 + t432 * t519
-            + t450 * t518 + t478 * t523 * t583 + t479 * t522 * t582 + t480 * t521 * t581
-            + t481 * t520 * t580 + t482 * t519 * t579 + t483 * t518 * t578,
-        t357 * t523 - s4_5 + t379 * t522 + t398 * t521 + t416 * t520 + dq6 * t433 * t519
-            + t451 * t518 + t478 * t523 * t593 + t479 * t522 * t592 + t480 * t521 * t591
-            + t481 * t520 * t590 + t482 * t519 * t589 + t483 * t518 * t588,
-        t358 * t523 - s4_6 + t384 * t522 + t399 * t521 + t418 * t520 + t434 * t519
-            + t478 * t523 * t603 + t479 * t522 * t602 + t480 * t521 * t601
-            + t481 * t520 * t600 + t482 * t519 * t599 + t483 * t518 * t598,
-        t478 * t533 * t533 - p.q_weight[4] + t479 * t532 * t532 + t480 * t531 * t531
-            + t481 * t530 * t530 + t482 * t529 * t529 + t483 * t528 * t528,
-        t478 * t533 * t543 + t479 * t532 * t542 + t480 * t531 * t541 + t481 * t530 * t540
-            + t482 * t529 * t539 + t483 * t528 * t538,
-        t343 * t533 - s1_5 + t363 * t532 + t389 * t531 + t404 * t530 + t423 * t529
-            + t439 * t528 + t478 * t533 * t553 + t479 * t532 * t552 + t480 * t531 * t551
-            + t481 * t530 * t550 + t482 * t529 * t549 + t483 * t528 * t548,
-        t348 * t533 - s2_5 + t369 * t532 + t393 * t531 + t410 * t530 + t428 * t529
-            + t447 * t528 + t478 * t533 * t563 + t479 * t532 * t562 + t480 * t531 * t561
-            + t481 * t530 * t560 + t482 * t529 * t559 + t483 * t528 * t558,
-        t352 * t533 - s3_5 + t372 * t532 + t395 * t531 + t412 * t530 + t430 * t529
-            + t448 * t528 + t478 * t533 * t573 + t479 * t532 * t572 + t480 * t531 * t571
-            + t481 * t530 * t570 + t482 * t529 * t569 + t483 * t528 * t568,
-        t355 * t533 - s4_5 + t376 * t532 + t397 * t531 + t413 * t530 + t432 * t529
-            + t450 * t528 + t478 * t533 * t583 + t479 * t532 * t582 + t480 * t531 * t581
-            + t481 * t530 * t580 + t482 * t529 * t579 + t483 * t528 * t578,
-        t357 * t533 - s5_5 + t379 * t532 + t398 * t531 + t416 * t530 + dq6 * t433 * t529
-            + t451 * t528 + t478 * t533 * t593 + t479 * t532 * t592 + t480 * t531 * t591
-            + t481 * t530 * t590 + t482 * t529 * t589 + t483 * t528 * t588,
-        t358 * t533 - s5_6 + t384 * t532 + t399 * t531 + t418 * t530 + t434 * t529
-            + t478 * t533 * t603 + t479 * t532 * t602 + t480 * t531 * t601
-            + t481 * t530 * t600 + t482 * t529 * t599 + t483 * t528 * t598,
-        t478 * t543 * t543 - p.q_weight[5] + t479 * t542 * t542 + t480 * t541 * t541
-            + t481 * t540 * t540 + t482 * t539 * t539 + t483 * t538 * t538,
-        t343 * t543 - s1_6 + t363 * t542 + t389 * t541 + t404 * t540 + t423 * t539
-            + t439 * t538 + t478 * t543 * t553 + t479 * t542 * t552 + t480 * t541 * t551
-            + t481 * t540 * t550 + t482 * t539 * t549 + t483 * t538 * t548,
-        t348 * t543 - s2_6 + t369 * t542 + t393 * t541 + t410 * t540 + t428 * t539
-            + t447 * t538 + t478 * t543 * t563 + t479 * t542 * t562 + t480 * t541 * t561
-            + t481 * t540 * t560 + t482 * t539 * t559 + t483 * t538 * t558,
-        t352 * t543 - s3_6 + t372 * t542 + t395 * t541 + t412 * t540 + t430 * t539
-            + t448 * t538 + t478 * t543 * t573 + t479 * t542 * t572 + t480 * t541 * t571
-            + t481 * t540 * t570 + t482 * t539 * t569 + t483 * t538 * t568,
-        t355 * t543 - s4_6 + t376 * t542 + t397 * t541 + t413 * t540 + t432 * t539
-            + t450 * t538 + t478 * t543 * t583 + t479 * t542 * t582 + t480 * t541 * t581
-            + t481 * t540 * t580 + t482 * t539 * t579 + t483 * t538 * t578,
-        t357 * t543 - s5_6 + t379 * t542 + t398 * t541 + t416 * t540 + dq6 * t433 * t539
-            + t451 * t538 + t478 * t543 * t593 + t479 * t542 * t592 + t480 * t541 * t591
-            + t481 * t540 * t590 + t482 * t539 * t589 + t483 * t538 * t588,
-        t358 * t543 - s6_6 + t384 * t542 + t399 * t541 + t418 * t540 + t434 * t539
-            + t478 * t543 * t603 + t479 * t542 * t602 + t480 * t541 * t601
-            + t481 * t540 * t600 + t482 * t539 * t599 + t483 * t538 * t598,
-        2.0 * t343 * t553 - 2.0 * s1_7 - p.q_weight[6] + 2.0 * t363 * t552
-            + 2.0 * t389 * t551 + 2.0 * t404 * t550 + 2.0 * t423 * t549
-            + 2.0 * t439 * t548 + t478 * t553 * t553 + t479 * t552 * t552
-            + t480 * t551 * t551 + t481 * t550 * t550 + t482 * t549 * t549
-            + t483 * t548 * t548,
-        t348 * t553 - s1_8 - s2_7 + t369 * t552 + t393 * t551 + t410 * t550 + t428 * t549
-            + t447 * t548 + t343 * t563 + t363 * t562 + t389 * t561 + t404 * t560
-            + t423 * t559 + t439 * t558 + t478 * t553 * t563 + t479 * t552 * t562
-            + t480 * t551 * t561 + t481 * t550 * t560 + t482 * t549 * t559
-            + t483 * t548 * t558,
-        t352 * t553 - s1_9 - s3_7 + t372 * t552 + t395 * t551 + t412 * t550 + t430 * t549
-            + t448 * t548 + t343 * t573 + t363 * t572 + t389 * t571 + t404 * t570
-            + t423 * t569 + t439 * t568 + t478 * t553 * t573 + t479 * t552 * t572
-            + t480 * t551 * t571 + t481 * t550 * t570 + t482 * t549 * t569
-            + t483 * t548 * t568,
-        t355 * t553 - s1_10 - s4_7 + t376 * t552 + t397 * t551 + t413 * t550
-            + t432 * t549 + t450 * t548 + t343 * t583 + t363 * t582 + t389 * t581
-            + t404 * t580 + t423 * t579 + t439 * t578 + t478 * t553 * t583
-            + t479 * t552 * t582 + t480 * t551 * t581 + t481 * t550 * t580
-            + t482 * t549 * t579 + t483 * t548 * t578,
-        t357 * t553 - s1_11 - s5_7 + t379 * t552 + t398 * t551 + t416 * t550
-            + dq6 * t433 * t549 + t451 * t548 + t343 * t593 + t363 * t592 + t389 * t591
-            + t404 * t590 + t423 * t589 + t439 * t588 + t478 * t553 * t593
-            + t479 * t552 * t592 + t480 * t551 * t591 + t481 * t550 * t590
-            + t482 * t549 * t589 + t483 * t548 * t588,
-        t358 * t553 - s1_12 - s6_7 + t384 * t552 + t399 * t551 + t418 * t550
-            + t434 * t549 + t343 * t603 + t363 * t602 + t389 * t601 + t404 * t600
-            + t423 * t599 + t439 * t598 + t478 * t553 * t603 + t479 * t552 * t602
-            + t480 * t551 * t601 + t481 * t550 * t600 + t482 * t549 * t599
-            + t483 * t548 * t598,
-        2.0 * t348 * t563 - 2.0 * s2_8 - p.q_weight[7] + 2.0 * t369 * t562
-            + 2.0 * t393 * t561 + 2.0 * t410 * t560 + 2.0 * t428 * t559
-            + 2.0 * t447 * t558 + t478 * t563 * t563 + t479 * t562 * t562
-            + t480 * t561 * t561 + t481 * t560 * t560 + t482 * t559 * t559
-            + t483 * t558 * t558,
-        t352 * t563 - s2_9 - s3_8 + t372 * t562 + t395 * t561 + t412 * t560 + t430 * t559
-            + t448 * t558 + t348 * t573 + t369 * t572 + t393 * t571 + t410 * t570
-            + t428 * t569 + t447 * t568 + t478 * t563 * t573 + t479 * t562 * t572
-            + t480 * t561 * t571 + t481 * t560 * t570 + t482 * t559 * t569
-            + t483 * t558 * t568,
-        t355 * t563 - s2_10 - s4_8 + t376 * t562 + t397 * t561 + t413 * t560
-            + t432 * t559 + t450 * t558 + t348 * t583 + t369 * t582 + t393 * t581
-            + t410 * t580 + t428 * t579 + t447 * t578 + t478 * t563 * t583
-            + t479 * t562 * t582 + t480 * t561 * t581 + t481 * t560 * t580
-            + t482 * t559 * t579 + t483 * t558 * t578,
-        t357 * t563 - s2_11 - s5_8 + t379 * t562 + t398 * t561 + t416 * t560
-            + dq6 * t433 * t559 + t451 * t558 + t348 * t593 + t369 * t592 + t393 * t591
-            + t410 * t590 + t428 * t589 + t447 * t588 + t478 * t563 * t593
-            + t479 * t562 * t592 + t480 * t561 * t591 + t481 * t560 * t590
-            + t482 * t559 * t589 + t483 * t558 * t588,
-        t358 * t563 - s2_12 - s6_8 + t384 * t562 + t399 * t561 + t418 * t560
-            + t434 * t559 + t348 * t603 + t369 * t602 + t393 * t601 + t410 * t600
-            + t428 * t599 + t447 * t598 + t478 * t563 * t603 + t479 * t562 * t602
-            + t480 * t561 * t601 + t481 * t560 * t600 + t482 * t559 * t599
-            + t483 * t558 * t598,
-        2.0 * t352 * t573 - 2.0 * s3_9 - p.q_weight[8] + 2.0 * t372 * t572
-            + 2.0 * t395 * t571 + 2.0 * t412 * t570 + 2.0 * t430 * t569
-            + 2.0 * t448 * t568 + t478 * t573 * t573 + t479 * t572 * t572
-            + t480 * t571 * t571 + t481 * t570 * t570 + t482 * t569 * t569
-            + t483 * t568 * t568,
-        t355 * t573 - s3_10 - s4_9 + t376 * t572 + t397 * t571 + t413 * t570
-            + t432 * t569 + t450 * t568 + t352 * t583 + t372 * t582 + t395 * t581
-            + t412 * t580 + t430 * t579 + t448 * t578 + t478 * t573 * t583
-            + t479 * t572 * t582 + t480 * t571 * t581 + t481 * t570 * t580
-            + t482 * t569 * t579 + t483 * t568 * t578,
-        t357 * t573 - s3_11 - s5_9 + t379 * t572 + t398 * t571 + t416 * t570
-            + dq6 * t433 * t569 + t451 * t568 + t352 * t593 + t372 * t592 + t395 * t591
-            + t412 * t590 + t430 * t589 + t448 * t588 + t478 * t573 * t593
-            + t479 * t572 * t592 + t480 * t571 * t591 + t481 * t570 * t590
-            + t482 * t569 * t589 + t483 * t568 * t588,
-        t358 * t573 - s3_12 - s6_9 + t384 * t572 + t399 * t571 + t418 * t570
-            + t434 * t569 + t352 * t603 + t372 * t602 + t395 * t601 + t412 * t600
-            + t430 * t599 + t448 * t598 + t478 * t573 * t603 + t479 * t572 * t602
-            + t480 * t571 * t601 + t481 * t570 * t600 + t482 * t569 * t599
-            + t483 * t568 * t598,
-        2.0 * t355 * t583 - 2.0 * s4_10 - p.q_weight[9] + 2.0 * t376 * t582
-            + 2.0 * t397 * t581 + 2.0 * t413 * t580 + 2.0 * t432 * t579
-            + 2.0 * t450 * t578 + t478 * t583 * t583 + t479 * t582 * t582
-            + t480 * t581 * t581 + t481 * t580 * t580 + t482 * t579 * t579
-            + t483 * t578 * t578,
-        t357 * t583 - s4_11 - s5_10 + t379 * t582 + t398 * t581 + t416 * t580
-            + dq6 * t433 * t579 + t451 * t578 + t355 * t593 + t376 * t592 + t397 * t591
-            + t413 * t590 + t432 * t589 + t450 * t588 + t478 * t583 * t593
-            + t479 * t582 * t592 + t480 * t581 * t591 + t481 * t580 * t590
-            + t482 * t579 * t589 + t483 * t578 * t588,
-        t358 * t583 - s4_12 - s6_10 + t384 * t582 + t399 * t581 + t418 * t580
-            + t434 * t579 + t355 * t603 + t376 * t602 + t397 * t601 + t413 * t600
-            + t432 * t599 + t450 * t598 + t478 * t583 * t603 + t479 * t582 * t602
-            + t480 * t581 * t601 + t481 * t580 * t600 + t482 * t579 * t599
-            + t483 * t578 * t598,
-        2.0 * t357 * t593 - 2.0 * s5_11 - p.q_weight[10] + 2.0 * t379 * t592
-            + 2.0 * t398 * t591 + 2.0 * t416 * t590 + 2.0 * dq6 * t433 * t589
-            + 2.0 * t451 * t588 + t478 * t593 * t593 + t479 * t592 * t592
-            + t480 * t591 * t591 + t481 * t590 * t590 + t482 * t589 * t589
-            + t483 * t588 * t588,
-        t358 * t593 - s5_12 - s6_11 + t384 * t592 + t399 * t591 + t418 * t590
-            + t434 * t589 + t357 * t603 + t379 * t602 + t398 * t601 + t416 * t600
-            + dq6 * t433 * t599 + t451 * t598 + t478 * t593 * t603 + t479 * t592 * t602
-            + t480 * t591 * t601 + t481 * t590 * t600 + t482 * t589 * t599
-            + t483 * t588 * t598,
-        2.0 * t358 * t603 - 2.0 * s6_12 - p.q_weight[11] + 2.0 * t384 * t602
-            + 2.0 * t399 * t601 + 2.0 * t418 * t600 + 2.0 * t434 * t599
-            + t478 * t603 * t603 + t479 * t602 * t602 + t480 * t601 * t601
-            + t481 * t600 * t600 + t482 * t599 * t599 + t483 * t598 * t598,
+        fma(t483 * t488, t488, fma(t482 * t489, t489, fma(t481 * t490, t490, t98_f))),
+        fma(t483 * t488, t498, fma(t482 * t489, t499, t99_f)),
+        fma(t483 * t488, t508, fma(t482 * t489, t509, t100_f)),
+        fma(t483 * t488, t518, fma(t482 * t489, t519, t101_f)),
+        fma(t483 * t488, t528, fma(t482 * t489, t529, t102_f)),
+        fma(t483 * t488, t538, fma(t482 * t489, t539, t103_f)),
+        fma(t483 * t488, t548, fma(t482 * t489, t549, fma(t481 * t490, t550, t106_f))),
+        fma(t483 * t488, t558, fma(t482 * t489, t559, fma(t481 * t490, t560, t109_f))),
+        fma(t483 * t488, t568, fma(t482 * t489, t569, fma(t481 * t490, t570, t112_f))),
+        fma(t483 * t488, t578, fma(t482 * t489, t579, fma(t481 * t490, t580, t115_f))),
+        fma(t483 * t488, t588, fma(t482 * t489, t589, fma(t481 * t490, t590, t118_f))),
+        fma(t483 * t488, t598, fma(t482 * t489, t599, t121_f)),
+        fma(t483 * t498, t498, fma(t482 * t499, t499, fma(t481 * t500, t500, t122_f))),
+        fma(t483 * t498, t508, fma(t482 * t499, t509, t123_f)),
+        fma(t483 * t498, t518, fma(t482 * t499, t519, t124_f)),
+        fma(t483 * t498, t528, fma(t482 * t499, t529, t125_f)),
+        fma(t483 * t498, t538, fma(t482 * t499, t539, t126_f)),
+        fma(t483 * t498, t548, fma(t482 * t499, t549, fma(t481 * t500, t550, t129_f))),
+        fma(t483 * t498, t558, fma(t482 * t499, t559, fma(t481 * t500, t560, t132_f))),
+        fma(t483 * t498, t568, fma(t482 * t499, t569, fma(t481 * t500, t570, t135_f))),
+        fma(t483 * t498, t578, fma(t482 * t499, t579, fma(t481 * t500, t580, t138_f))),
+        fma(t483 * t498, t588, fma(t482 * t499, t589, fma(t481 * t500, t590, t141_f))),
+        fma(t483 * t498, t598, fma(t482 * t499, t599, t144_f)),
+        fma(t483 * t508, t508, fma(t482 * t509, t509, fma(t481 * t510, t510, t145_f))),
+        fma(t483 * t508, t518, fma(t482 * t509, t519, t146_f)),
+        fma(t483 * t508, t528, fma(t482 * t509, t529, t147_f)),
+        fma(t483 * t508, t538, fma(t482 * t509, t539, t148_f)),
+        fma(t483 * t508, t548, fma(t482 * t509, t549, fma(t481 * t510, t550, t151_f))),
+        fma(t483 * t508, t558, fma(t482 * t509, t559, fma(t481 * t510, t560, t154_f))),
+        fma(t483 * t508, t568, fma(t482 * t509, t569, fma(t481 * t510, t570, t157_f))),
+        fma(t483 * t508, t578, fma(t482 * t509, t579, fma(t481 * t510, t580, t160_f))),
+        fma(t483 * t508, t588, fma(t482 * t509, t589, fma(t481 * t510, t590, t163_f))),
+        fma(t483 * t508, t598, fma(t482 * t509, t599, t166_f)),
+        fma(t483 * t518, t518, fma(t482 * t519, t519, fma(t481 * t520, t520, t167_f))),
+        fma(t483 * t518, t528, fma(t482 * t519, t529, t168_f)),
+        fma(t483 * t518, t538, fma(t482 * t519, t539, t169_f)),
+        fma(t483 * t518, t548, fma(t482 * t519, t549, fma(t481 * t520, t550, t172_f))),
+        fma(t483 * t518, t558, fma(t482 * t519, t559, fma(t481 * t520, t560, t175_f))),
+        fma(t483 * t518, t568, fma(t482 * t519, t569, fma(t481 * t520, t570, t178_f))),
+        fma(t483 * t518, t578, fma(t482 * t519, t579, fma(t481 * t520, t580, t181_f))),
+        fma(t483 * t518, t588, fma(t482 * t519, t589, fma(t481 * t520, t590, t184_f))),
+        fma(t483 * t518, t598, fma(t482 * t519, t599, t187_f)),
+        fma(t483 * t528, t528, fma(t482 * t529, t529, fma(t481 * t530, t530, t188_f))),
+        fma(t483 * t528, t538, fma(t482 * t529, t539, t189_f)),
+        fma(t483 * t528, t548, fma(t482 * t529, t549, fma(t481 * t530, t550, t192_f))),
+        fma(t483 * t528, t558, fma(t482 * t529, t559, fma(t481 * t530, t560, t195_f))),
+        fma(t483 * t528, t568, fma(t482 * t529, t569, fma(t481 * t530, t570, t198_f))),
+        fma(t483 * t528, t578, fma(t482 * t529, t579, fma(t481 * t530, t580, t201_f))),
+        fma(t483 * t528, t588, fma(t482 * t529, t589, fma(t481 * t530, t590, t204_f))),
+        fma(t483 * t528, t598, fma(t482 * t529, t599, t207_f)),
+        fma(t483 * t538, t538, fma(t482 * t539, t539, fma(t481 * t540, t540, t208_f))),
+        fma(t483 * t538, t548, fma(t482 * t539, t549, fma(t481 * t540, t550, t211_f))),
+        fma(t483 * t538, t558, fma(t482 * t539, t559, fma(t481 * t540, t560, t214_f))),
+        fma(t483 * t538, t568, fma(t482 * t539, t569, fma(t481 * t540, t570, t217_f))),
+        fma(t483 * t538, t578, fma(t482 * t539, t579, fma(t481 * t540, t580, t220_f))),
+        fma(t483 * t538, t588, fma(t482 * t539, t589, fma(t481 * t540, t590, t223_f))),
+        fma(t483 * t538, t598, fma(t482 * t539, t599, t226_f)),
+        fma(t483 * t548, t548, fma(t482 * t549, t549, fma(t481 * t550, t550, t229_f))),
+        fma(t483 * t548, t558, fma(t482 * t549, t559, fma(t481 * t550, t560, t234_f))),
+        fma(t483 * t548, t568, fma(t482 * t549, t569, fma(t481 * t550, t570, t239_f))),
+        fma(t483 * t548, t578, fma(t482 * t549, t579, fma(t481 * t550, t580, t244_f))),
+        fma(t483 * t548, t588, fma(t482 * t549, t589, fma(t481 * t550, t590, t249_f))),
+        fma(t483 * t548, t598, fma(t482 * t549, t599, t254_f)),
+        fma(t483 * t558, t558, fma(t482 * t559, t559, fma(t481 * t560, t560, t257_f))),
+        fma(t483 * t558, t568, fma(t482 * t559, t569, fma(t481 * t560, t570, t262_f))),
+        fma(t483 * t558, t578, fma(t482 * t559, t579, fma(t481 * t560, t580, t267_f))),
+        fma(t483 * t558, t588, fma(t482 * t559, t589, fma(t481 * t560, t590, t272_f))),
+        fma(t483 * t558, t598, fma(t482 * t559, t599, t277_f)),
+        fma(t483 * t568, t568, fma(t482 * t569, t569, fma(t481 * t570, t570, t280_f))),
+        fma(t483 * t568, t578, fma(t482 * t569, t579, fma(t481 * t570, t580, t285_f))),
+        fma(t483 * t568, t588, fma(t482 * t569, t589, fma(t481 * t570, t590, t290_f))),
+        fma(t483 * t568, t598, fma(t482 * t569, t599, t295_f)),
+        fma(t483 * t578, t578, fma(t482 * t579, t579, fma(t481 * t580, t580, t298_f))),
+        fma(t483 * t578, t588, fma(t482 * t579, t589, fma(t481 * t580, t590, t303_f))),
+        fma(t483 * t578, t598, fma(t482 * t579, t599, t308_f)),
+        fma(t483 * t588, t588, fma(t482 * t589, t589, fma(t481 * t590, t590, t311_f))),
+        fma(t483 * t588, t598, fma(t482 * t589, t599, t316_f)),
+        fma(t483 * t598, t598, fma(t482 * t599, t599, t319_f)),
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -4358,14 +6983,14 @@ pub fn control(
     let t38 = p.i5xx - p.i5zz - p.i6zz + t34 + t35 + t37;
     let t39 = t7 * t38;
     let t40 = t7 * t7 * t38;
-    let t41 = 2.0 * t32 - 1.0;
+    let t41 = fma(2.0, t32, -1.0);
     let t42 = p.i6xx * t41;
-    let t43 = 1.0 - 2.0 * t32;
+    let t43 = fma(-2.0, t32, 1.0);
     let t44 = p.i6yy * t43;
     let t45 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t42 + t44;
     let t46 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t40 + t42 + t44;
     let t47 = p.i6yy - p.i6xx;
-    let t48 = t5 * (t5 * t46 + 2.0 * t4 * t6 * t8 * t9 * t47);
+    let t48 = t5 * fma(2.0 * t4 * t6 * t8 * t9, t47, t5 * t46);
     let t49 = p.i6xx * (t32 - 1.0);
     let t50 = p.i5zz - p.i5xx + p.i6zz - t34 - t35 + t49;
     let t51 = t7 * t50;
@@ -4374,17 +6999,21 @@ pub fn control(
     let t54 = -p.m3 - p.m4 - p.m5 - p.m6;
     let t55 = p.a3 * t54;
     let t56 = p.m3 * p.r3x;
-    let t57 = p.a3 * (t55 - 2.0 * t56);
+    let t57 = p.a3 * fma(-2.0, t56, t55);
     let t58 = p.m4 + p.m5 + p.m6;
     let t59 = p.d4 * t58;
     let t60 = p.m4 * p.r4y;
     let t61 = p.m6 * p.r6z * t6;
-    let t62 = p.d4 * (t59 + 2.0 * t60 + 2.0 * t61);
+    let t62 = p.d4 * fma(2.0, t61, fma(2.0, t60, t59));
     let t63 = p.r3x * p.r3x;
     let t64 = p.m3 * (t27 - t63);
     let t65 = p.m4 * p.r4y * p.r4y;
-    let t66 = p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t34 + t35
-        + t37 + t48 + 2.0 * t53 + t57 + t62 + t64 + t65;
+    let t66 = fma(
+        2.0,
+        t53,
+        p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t34 + t35 + t37
+            + t48,
+    ) + t57 + t62 + t64 + t65;
     let t67 = t6 * t50;
     let t68 = p.d4 * p.m6 * p.r6z;
     let t69 = t67 - t68;
@@ -4392,20 +7021,31 @@ pub fn control(
     let t71 = p.m3 * p.r3z;
     let t72 = t59 + t60 + t61 + t71;
     let t73 = p.m3 * p.r3x * p.r3z;
-    let t74 = t7 * (t4 * t69 + t5 * t8 * t9 * t70) + p.a3 * t72 + t73;
+    let t74 = fma(p.a3, t72, t7 * fma(t5 * t8 * t9, t70, t4 * t69)) + t73;
     let t75 = p.m6 * p.r6z * t4 * t7;
     let t76 = t55 - t56 + t75;
     let t77 = t5
-        * (t5
-            * (p.i4xx - p.i4zz + p.i5xx - p.i5yy + t7 * t7 * t50 + p.i6xx * t43
-                + p.i6yy * t41) + 2.0 * t4 * t6 * t8 * t9 * t70);
+        * fma(
+            2.0 * t4 * t6 * t8 * t9,
+            t70,
+            t5
+                * fma(
+                    p.i6yy,
+                    t41,
+                    fma(
+                        p.i6xx,
+                        t43,
+                        fma(t7 * t7, t50, p.i4xx - p.i4zz + p.i5xx - p.i5yy),
+                    ),
+                ),
+        );
     let t78 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
     let t79 = p.d4 * (-p.m4 - p.m5 - p.m6);
     let t80 = t2 * t76;
     let t81 = p.m2 * p.r2x;
     let t82 = p.r2x * p.r2x;
-    let t83 = t68 + t6 * t38;
-    let t84 = t4 * t83 + t5 * t8 * t9 * t47;
+    let t83 = fma(t6, t38, t68);
+    let t84 = fma(t5 * t8 * t9, t47, t4 * t83);
     let t85 = t7 * t84;
     let t86 = t79 - t60 - t61 - t71;
     let t87 = t2 * t86;
@@ -4415,108 +7055,270 @@ pub fn control(
     let t91 = p.a2 * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6);
     let t92 = p.m6 * p.r6z * (t28 - t29);
     let t93 = t5 * t6 * t8 * t9 * t70;
-    let t94 = t6 * t8 * t9 * t47 + t5 * (t4 * t46 - t33 + 2.0 * t93) + p.d3 * t76
-        + p.m3 * p.r3y * t26;
+    let t94 = fma(
+        p.m3 * p.r3y,
+        t26,
+        fma(p.d3, t76, fma(t5, fma(2.0, t93, fma(t4, t46, -t33)), t6 * t8 * t9 * t47)),
+    );
     let t95 = p.m3 * p.r3y * p.r3z;
     let t96 = t4 * t8 * t9 * t47;
-    let t97 = t7 * (t5 * t69 + t96);
-    let t98 = t4 * t7 * t38 - p.a3 * p.m6 * p.r6z;
+    let t97 = t7 * fma(t5, t69, t96);
+    let t98 = fma(-p.a3 * p.m6, p.r6z, t4 * t7 * t38);
     let t99 = t3 * t76;
     let t100 = t87 + t99;
     let t101 = p.i6yy * t36;
-    let t102 = p.i5yy + t31 + p.m6 * p.r6z * (p.r6z + p.d4 * t6) + t101;
+    let t102 = fma(p.m6 * p.r6z, fma(p.d4, t6, p.r6z), p.i5yy + t31) + t101;
     let t103 = t14 - t13;
-    let t104 = t0 * (-t18 - t19) + t1 * t103;
+    let t104 = fma(t1, t103, t0 * (-t18 - t19));
     let t105 = t3 * t86;
-    let t106 = p.a3 * (2.0 * t56 - 2.0 * t75 + t78);
+    let t106 = p.a3 * (fma(-2.0, t75, 2.0 * t56) + t78);
     let t107 = p.m3 * (t27 + t63);
     let t108 = t90 + t105;
-    let t109 = p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz
-        + t1
-            * (2.0 * t3
-                * (t0 * (t2 * t66 + 2.0 * t3 * t74 + p.a2 * t76)
-                    + t1
-                        * (t3
-                            * (p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz
-                                + p.i6zz - t34 - t35 + t49 - t65 + t77
-                                + 2.0 * t7 * (t39 - t52) + p.a3 * (2.0 * t56 + t78)
-                                + p.d4 * (t79 - 2.0 * t60 - 2.0 * t61) + p.m3 * (t63 - t27))
-                            + 2.0 * t2 * t74 + p.a2 * t72))
-                + t1
-                    * (p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx
-                        - p.i5zz - p.i6zz + t34 + t35 + t37 + t48 + 2.0 * t53 + t57 + t62
-                        + t64 + t65
-                        + p.a2
-                            * (2.0 * t80 + p.a2 * (-p.m2 - p.m3 - p.m4 - p.m5 - p.m6)
-                                - 2.0 * t81) + p.m2 * (t24 - t82))
-                + 2.0 * t0
-                    * (t85 - t73 + p.a2 * (t87 - t88) + t89 - p.m2 * p.r2x * p.r2y))
-        + t3 * (t3 * t66 + 2.0 * t2 * (t85 - t73 + t89) + 2.0 * p.a2 * t86)
-        + p.a2 * (2.0 * t81 + 2.0 * t90 + t91) + t7 * (t39 + 2.0 * t92)
-        + p.m3
-            * (t63 + p.a3 * (p.a3 + 2.0 * p.r3x) + p.d3 * (p.d3 - 2.0 * p.r3y)
-                + p.r3y * p.r3y) + p.a3 * p.a3 * t58 + p.d3 * p.d3 * t58
-        + p.m2 * (t82 + p.r2z * p.r2z);
+    let t0_f = fma(
+        p.d4,
+        fma(-2.0, t61, fma(-2.0, t60, t79)),
+        fma(
+            p.a3,
+            fma(2.0, t56, t78),
+            fma(
+                2.0 * t7,
+                t39 - t52,
+                p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t34 - t35
+                    + t49 - t65 + t77,
+            ),
+        ),
+    );
+    let t1_f = fma(
+        p.a2,
+        fma(2.0, t90, 2.0 * t81) + t91,
+        fma(
+            t3,
+            fma(2.0 * p.a2, t86, fma(2.0 * t2, t85 - t73 + t89, t3 * t66)),
+            fma(
+                t1,
+                fma(
+                    2.0 * t0,
+                    fma(-p.m2 * p.r2x, p.r2y, fma(p.a2, t87 - t88, t85 - t73) + t89),
+                    fma(
+                        t1,
+                        fma(
+                            p.m2,
+                            t24 - t82,
+                            fma(
+                                p.a2,
+                                fma(
+                                    -2.0,
+                                    t81,
+                                    fma(p.a2, -p.m2 - p.m3 - p.m4 - p.m5 - p.m6, 2.0 * t80),
+                                ),
+                                fma(
+                                    2.0,
+                                    t53,
+                                    p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx
+                                        - p.i5zz - p.i6zz + t34 + t35 + t37 + t48,
+                                ) + t57 + t62 + t64 + t65,
+                            ),
+                        ),
+                        2.0 * t3
+                            * fma(
+                                t1,
+                                fma(
+                                    p.a2,
+                                    t72,
+                                    fma(2.0 * t2, t74, t3 * fma(p.m3, t63 - t27, t0_f)),
+                                ),
+                                t0 * fma(p.a2, t76, fma(2.0 * t3, t74, t2 * t66)),
+                            ),
+                    ),
+                ),
+                p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz,
+            ),
+        ),
+    );
+    let t2_f = fma(
+        p.a3 * p.a3,
+        t58,
+        fma(
+            p.m3,
+            fma(
+                p.r3y,
+                p.r3y,
+                fma(p.d3, fma(-2.0, p.r3y, p.d3), fma(p.a3, fma(2.0, p.r3x, p.a3), t63)),
+            ),
+            fma(t7, fma(2.0, t92, t39), t1_f),
+        ),
+    );
+    let t109 = fma(p.m2, fma(p.r2z, p.r2z, t82), fma(p.d3 * p.d3, t58, t2_f));
     let t110 = 1.0 / t109;
-    let t111 = (t1
-        * (t2 * t94 + t3 * (t7 * (t5 * t83 + t4 * t8 * t9 * t70) + p.d3 * t72 - t95)
-            + p.a2 * (p.d3 * t54 - p.m2 * p.r2z + p.m3 * p.r3y - p.m6 * p.r6z * t5 * t7)
-            - p.m2 * p.r2x * p.r2z)
-        + t0 * (t3 * t94 + t2 * (t95 + t97 + p.d3 * t86) - p.m2 * p.r2y * p.r2z)) * t110;
-    let t112 = (t5
-        * (t7 * (t0 * (t2 * t69 + t3 * t98) + t1 * (t2 * t98 + t3 * t83))
-            + t4 * (t0 * t3 * t45 + t1 * t2 * t45)
-            + 2.0 * t5 * t6 * t8 * t9 * (p.i6xx * t12 + p.i6yy * (-t10 - t11)))
-        + p.d3 * (t0 * t100 + t1 * (t80 + t3 * t72))
-        + t8 * t9
-            * (p.i6xx * (t0 * t17 + t1 * (t21 - t22))
-                + p.i6yy * (t1 * t23 + t0 * (t15 + t16)))
-        + p.m3 * p.r3y * (t0 * (t3 * t26 + p.r3z * t2) + t1 * (t2 * t26 - p.r3z * t3)))
-        * t110;
-    let t113 = (t7
-        * (t0 * (t3 * t84 + t2 * (t39 + t92) - p.a2 * p.m6 * p.r6z * t4)
-            + t1 * (t2 * t84 + t3 * (t51 + p.m6 * p.r6z * (t29 - t28))))
-        + t0 * t2 * (p.i4yy + p.i5zz + p.i6zz) + t1 * t3 * (-p.i4yy - p.i5zz - p.i6zz))
-        * t110;
-    let t114 = (t5
-        * (t0 * (t3 * t102 + p.m6 * p.r6z * t6 * (-p.a2 - p.a3 * t2))
-            + t1 * (t2 * t102 + p.a3 * p.m6 * p.r6z * t3 * t6))
-        + t8 * t9 * (p.i6xx * t104 + p.i6yy * (t1 * (t13 - t14) + t0 * t20))
-        + p.d3 * p.m6 * p.r6z * (t1 * t20 + t0 * t103)) * t110;
-    let t115 = p.i6zz * (t1 * t17 + t0 * t23) * t110;
-    let t116 = p.i2zz + p.i3yy + p.i4zz + p.i5yy + t31 + t34 + t62 + t65 + t77 + t101
-        + p.a2 * (2.0 * t81 + 2.0 * t90 + t91 + 2.0 * t105) + t106 + p.m2 * (t24 + t82)
-        + t107 - t109 * t111 * t111;
+    let t111 = fma(
+        t0,
+        fma(-p.m2 * p.r2y, p.r2z, fma(t2, fma(p.d3, t86, t95 + t97), t3 * t94)),
+        t1
+            * fma(
+                -p.m2 * p.r2x,
+                p.r2z,
+                fma(
+                    p.a2,
+                    fma(
+                        -p.m6 * p.r6z * t5,
+                        t7,
+                        fma(p.m3, p.r3y, fma(-p.m2, p.r2z, p.d3 * t54)),
+                    ),
+                    fma(
+                        t3,
+                        fma(p.d3, t72, t7 * fma(t4 * t8 * t9, t70, t5 * t83)) - t95,
+                        t2 * t94,
+                    ),
+                ),
+            ),
+    ) * t110;
+    let t112 = fma(
+        p.m3 * p.r3y,
+        fma(t1, fma(-p.r3z, t3, t2 * t26), t0 * fma(p.r3z, t2, t3 * t26)),
+        fma(
+            t8 * t9,
+            fma(
+                p.i6yy,
+                fma(t0, t15 + t16, t1 * t23),
+                p.i6xx * fma(t1, t21 - t22, t0 * t17),
+            ),
+            fma(
+                p.d3,
+                fma(t1, fma(t3, t72, t80), t0 * t100),
+                t5
+                    * fma(
+                        2.0 * t5 * t6 * t8 * t9,
+                        fma(p.i6yy, -t10 - t11, p.i6xx * t12),
+                        fma(
+                            t4,
+                            fma(t1 * t2, t45, t0 * t3 * t45),
+                            t7
+                                * fma(
+                                    t1,
+                                    fma(t3, t83, t2 * t98),
+                                    t0 * fma(t3, t98, t2 * t69),
+                                ),
+                        ),
+                    ),
+            ),
+        ),
+    ) * t110;
+    let t113 = fma(
+        t1 * t3,
+        -p.i4yy - p.i5zz - p.i6zz,
+        fma(
+            t0 * t2,
+            p.i4yy + p.i5zz + p.i6zz,
+            t7
+                * fma(
+                    t1,
+                    fma(t3, fma(p.m6 * p.r6z, t29 - t28, t51), t2 * t84),
+                    t0 * fma(-p.a2 * p.m6 * p.r6z, t4, fma(t2, t39 + t92, t3 * t84)),
+                ),
+        ),
+    ) * t110;
+    let t114 = fma(
+        p.d3 * p.m6 * p.r6z,
+        fma(t0, t103, t1 * t20),
+        fma(
+            t8 * t9,
+            fma(p.i6yy, fma(t0, t20, t1 * (t13 - t14)), p.i6xx * t104),
+            t5
+                * fma(
+                    t1,
+                    fma(p.a3 * p.m6 * p.r6z * t3, t6, t2 * t102),
+                    t0 * fma(p.m6 * p.r6z * t6, fma(-p.a3, t2, -p.a2), t3 * t102),
+                ),
+        ),
+    ) * t110;
+    let t115 = p.i6zz * fma(t0, t23, t1 * t17) * t110;
+    let t116 = fma(
+        -t109 * t111,
+        t111,
+        fma(
+            p.m2,
+            t24 + t82,
+            fma(
+                p.a2,
+                fma(2.0, t105, fma(2.0, t90, 2.0 * t81) + t91),
+                p.i2zz + p.i3yy + p.i4zz + p.i5yy + t31 + t34 + t62 + t65 + t77 + t101,
+            ) + t106,
+        ) + t107,
+    );
     let t117 = 1.0 / t116;
     let t118 = t117
-        * (p.i3yy + p.i4zz + p.i5yy + t31 + t34 + t62 + t65 + t77 + t101 + t106 + t107
-            + p.a2 * t108 - t109 * t111 * t112);
+        * fma(
+            -t109 * t111,
+            t112,
+            fma(
+                p.a2,
+                t108,
+                p.i3yy + p.i4zz + p.i5yy + t31 + t34 + t62 + t65 + t77 + t101 + t106
+                    + t107,
+            ),
+        );
     let t119 = t117
-        * (t7 * (t96 + t5 * (t67 + p.m6 * p.r6z * (t25 - p.d4))) - t109 * t111 * t113);
+        * fma(-t109 * t111, t113, t7 * fma(t5, fma(p.m6 * p.r6z, t25 - p.d4, t67), t96));
     let t120 = t117
-        * (t93 + t4 * (p.i5yy + t31 + t101 + p.m6 * p.r6z * (p.r6z + t6 * (p.d4 - t25)))
-            + p.m6 * p.r6z * t7 * (-p.a3 - p.a2 * t2) - t109 * t111 * t114);
-    let t121 = t117 * (t30 - t109 * t111 * t115);
-    let t122 = p.i3yy + p.i4zz + p.i5yy + t31 + t34 + t62 + t65 + t77 + t101 + t106
-        + t107 - t109 * t112 * t112 - t116 * t118 * t118;
+        * fma(
+            -t109 * t111,
+            t114,
+            fma(
+                p.m6 * p.r6z * t7,
+                fma(-p.a2, t2, -p.a3),
+                fma(
+                    t4,
+                    fma(p.m6 * p.r6z, fma(t6, p.d4 - t25, p.r6z), p.i5yy + t31 + t101),
+                    t93,
+                ),
+            ),
+        );
+    let t121 = t117 * fma(-t109 * t111, t115, t30);
+    let t122 = fma(
+        -t116 * t118,
+        t118,
+        fma(
+            -t109 * t112,
+            t112,
+            p.i3yy + p.i4zz + p.i5yy + t31 + t34 + t62 + t65 + t77 + t101 + t106 + t107,
+        ),
+    );
     let t123 = 1.0 / t122;
-    let t124 = t123 * (t97 - t109 * t112 * t113 - t116 * t118 * t119);
-    let t125 = t123 * (t93 - t33 + t4 * t102 - t109 * t112 * t114 - t116 * t118 * t120);
-    let t126 = t123 * (t30 - t109 * t112 * t115 - t116 * t118 * t121);
-    let t127 = p.i4yy + p.i5zz + p.i6zz + t40 - t109 * t113 * t113 - t116 * t119 * t119
-        - t122 * t124 * t124;
+    let t124 = t123 * fma(-t116 * t118, t119, fma(-t109 * t112, t113, t97));
+    let t125 = t123
+        * fma(-t116 * t118, t120, fma(-t109 * t112, t114, fma(t4, t102, t93 - t33)));
+    let t126 = t123 * fma(-t116 * t118, t121, fma(-t109 * t112, t115, t30));
+    let t127 = fma(
+        -t122 * t124,
+        t124,
+        fma(-t116 * t119, t119, fma(-t109 * t113, t113, p.i4yy + p.i5zz + p.i6zz + t40)),
+    );
     let t128 = 1.0 / t127;
     let t129 = t128
-        * (t7 * t8 * t9 * t47 - t109 * t113 * t114 - t116 * t119 * t120
-            - t122 * t124 * t125);
+        * fma(
+            -t122 * t124,
+            t125,
+            fma(-t116 * t119, t120, fma(-t109 * t113, t114, t7 * t8 * t9 * t47)),
+        );
     let t130 = t128
-        * (p.i6zz * t6 - t109 * t113 * t115 - t116 * t119 * t121 - t122 * t124 * t126);
-    let t131 = p.i5yy + t31 + t34 + t101 - t109 * t114 * t114 - t116 * t120 * t120
-        - t122 * t125 * t125 - t127 * t129 * t129;
+        * fma(
+            -t122 * t124,
+            t126,
+            fma(-t116 * t119, t121, fma(-t109 * t113, t115, p.i6zz * t6)),
+        );
+    let t3_f = fma(
+        -t122 * t125,
+        t125,
+        fma(-t116 * t120, t120, fma(-t109 * t114, t114, p.i5yy + t31 + t34 + t101)),
+    );
+    let t131 = fma(-t127 * t129, t129, t3_f);
     let t132 = 1.0 / t131;
     let t133 = t132
-        * (-t109 * t114 * t115 - t116 * t120 * t121 - t122 * t125 * t126
-            - t127 * t129 * t130);
+        * fma(
+            -t127 * t129,
+            t130,
+            fma(-t122 * t125, t126, fma(-t116 * t120, t121, -t109 * t114 * t115)),
+        );
     let t134 = q1 - x_ref[0];
     let t135 = q2 - x_ref[1];
     let t136 = q3 - x_ref[2];
@@ -4529,42 +7331,57 @@ pub fn control(
     let t143 = dq4 - x_ref[9];
     let t144 = dq5 - x_ref[10];
     let t145 = dq6 - x_ref[11];
-    let t146 = s1_7 * t134 + s2_7 * t135 + s3_7 * t136 + s4_7 * t137 + s5_7 * t138
-        + s6_7 * t139 + s7_7 * t140 + s7_8 * t141 + s7_9 * t142 + s7_10 * t143
-        + s7_11 * t144 + s7_12 * t145;
-    let t147 = s1_8 * t134 + s2_8 * t135 + s3_8 * t136 + s4_8 * t137 + s5_8 * t138
-        + s6_8 * t139 + s7_8 * t140 + s8_8 * t141 + s8_9 * t142 + s8_10 * t143
-        + s8_11 * t144 + s8_12 * t145 - t111 * t146;
-    let t148 = s1_9 * t134 + s2_9 * t135 + s3_9 * t136 + s4_9 * t137 + s5_9 * t138
-        + s6_9 * t139 + s7_9 * t140 + s8_9 * t141 + s9_9 * t142 + s9_10 * t143
-        + s9_11 * t144 + s9_12 * t145 - t112 * t146 - t118 * t147;
-    let t149 = s1_10 * t134 + s2_10 * t135 + s3_10 * t136 + s4_10 * t137 + s5_10 * t138
-        + s6_10 * t139 + s7_10 * t140 + s8_10 * t141 + s9_10 * t142 + s10_10 * t143
-        + s10_11 * t144 + s10_12 * t145 - t113 * t146 - t119 * t147 - t124 * t148;
-    let t150 = s1_11 * t134 + s2_11 * t135 + s3_11 * t136 + s4_11 * t137 + s5_11 * t138
-        + s6_11 * t139 + s7_11 * t140 + s8_11 * t141 + s9_11 * t142 + s10_11 * t143
-        + s11_11 * t144 + s11_12 * t145 - t114 * t146 - t120 * t147 - t125 * t148
-        - t129 * t149;
-    let t151 = (1.0
-        / (p.i6zz - t109 * t115 * t115 - t116 * t121 * t121 - t122 * t126 * t126
-            - t127 * t130 * t130 - t131 * t133 * t133))
-        * (s1_12 * t134 + s2_12 * t135 + s3_12 * t136 + s4_12 * t137 + s5_12 * t138
-            + s6_12 * t139 + s7_12 * t140 + s8_12 * t141 + s9_12 * t142 + s10_12 * t143
-            + s11_12 * t144 + s12_12 * t145 - t115 * t146 - t121 * t147 - t126 * t148
-            - t130 * t149 - t133 * t150);
-    let t152 = t132 * t150 - t133 * t151;
-    let t153 = t128 * t149 - t129 * t152 - t130 * t151;
-    let t154 = t123 * t148 - t124 * t153 - t125 * t152 - t126 * t151;
-    let t155 = t117 * t147 - t118 * t154 - t119 * t153 - t120 * t152 - t121 * t151;
+    let t4_f = fma(s4_7, t137, fma(s3_7, t136, fma(s2_7, t135, s1_7 * t134)));
+    let t5_f = fma(s7_7, t140, fma(s6_7, t139, fma(s5_7, t138, t4_f)));
+    let t6_f = fma(s7_10, t143, fma(s7_9, t142, fma(s7_8, t141, t5_f)));
+    let t146 = fma(s7_12, t145, fma(s7_11, t144, t6_f));
+    let t7_f = fma(s4_8, t137, fma(s3_8, t136, fma(s2_8, t135, s1_8 * t134)));
+    let t8_f = fma(s7_8, t140, fma(s6_8, t139, fma(s5_8, t138, t7_f)));
+    let t9_f = fma(s8_10, t143, fma(s8_9, t142, fma(s8_8, t141, t8_f)));
+    let t147 = fma(-t111, t146, fma(s8_12, t145, fma(s8_11, t144, t9_f)));
+    let t10_f = fma(s4_9, t137, fma(s3_9, t136, fma(s2_9, t135, s1_9 * t134)));
+    let t11_f = fma(s7_9, t140, fma(s6_9, t139, fma(s5_9, t138, t10_f)));
+    let t12_f = fma(s9_10, t143, fma(s9_9, t142, fma(s8_9, t141, t11_f)));
+    let t13_f = fma(-t112, t146, fma(s9_12, t145, fma(s9_11, t144, t12_f)));
+    let t148 = fma(-t118, t147, t13_f);
+    let t14_f = fma(s4_10, t137, fma(s3_10, t136, fma(s2_10, t135, s1_10 * t134)));
+    let t15_f = fma(s7_10, t140, fma(s6_10, t139, fma(s5_10, t138, t14_f)));
+    let t16_f = fma(s10_10, t143, fma(s9_10, t142, fma(s8_10, t141, t15_f)));
+    let t17_f = fma(-t113, t146, fma(s10_12, t145, fma(s10_11, t144, t16_f)));
+    let t149 = fma(-t124, t148, fma(-t119, t147, t17_f));
+    let t18_f = fma(s4_11, t137, fma(s3_11, t136, fma(s2_11, t135, s1_11 * t134)));
+    let t19_f = fma(s7_11, t140, fma(s6_11, t139, fma(s5_11, t138, t18_f)));
+    let t20_f = fma(s10_11, t143, fma(s9_11, t142, fma(s8_11, t141, t19_f)));
+    let t21_f = fma(-t114, t146, fma(s11_12, t145, fma(s11_11, t144, t20_f)));
+    let t150 = fma(-t129, t149, fma(-t125, t148, fma(-t120, t147, t21_f)));
+    let t22_f = fma(
+        -t122 * t126,
+        t126,
+        fma(-t116 * t121, t121, fma(-t109 * t115, t115, p.i6zz)),
+    );
+    let t23_f = fma(s4_12, t137, fma(s3_12, t136, fma(s2_12, t135, s1_12 * t134)));
+    let t24_f = fma(s7_12, t140, fma(s6_12, t139, fma(s5_12, t138, t23_f)));
+    let t25_f = fma(s10_12, t143, fma(s9_12, t142, fma(s8_12, t141, t24_f)));
+    let t26_f = fma(-t115, t146, fma(s12_12, t145, fma(s11_12, t144, t25_f)));
+    let t27_f = fma(-t130, t149, fma(-t126, t148, fma(-t121, t147, t26_f)));
+    let t151 = (1.0 / fma(-t131 * t133, t133, fma(-t127 * t130, t130, t22_f)))
+        * fma(-t133, t150, t27_f);
+    let t152 = fma(-t133, t151, t132 * t150);
+    let t153 = fma(-t130, t151, fma(-t129, t152, t128 * t149));
+    let t154 = fma(-t126, t151, fma(-t125, t152, fma(-t124, t153, t123 * t148)));
+    let t28_f = fma(-t120, t152, fma(-t119, t153, fma(-t118, t154, t117 * t147)));
+    let t155 = fma(-t121, t151, t28_f);
+    let t29_f = fma(-t113, t153, fma(-t112, t154, fma(-t111, t155, t110 * t146)));
     [
-        -(1.0 / p.r_weight[0])
-            * (t110 * t146 - t111 * t155 - t112 * t154 - t113 * t153 - t114 * t152
-                - t115 * t151),
-        p.g * (t0 * (t81 + t90 + t91 + t105) + t1 * (t87 - t88 + t99))
-            - (1.0 / p.r_weight[1]) * t155,
-        p.g * (t1 * t100 + t0 * t108) - (1.0 / p.r_weight[2]) * t154,
-        p.g * p.m6 * p.r6z * t5 * t7 * t12 - (1.0 / p.r_weight[3]) * t153,
-        p.g * p.m6 * p.r6z * t104 - (1.0 / p.r_weight[4]) * t152,
+        -(1.0 / p.r_weight[0]) * fma(-t115, t151, fma(-t114, t152, t29_f)),
+        fma(
+            -1.0 / p.r_weight[1],
+            t155,
+            p.g * fma(t1, t87 - t88 + t99, t0 * (t81 + t90 + t91 + t105)),
+        ),
+        fma(-1.0 / p.r_weight[2], t154, p.g * fma(t0, t108, t1 * t100)),
+        fma(-1.0 / p.r_weight[3], t153, p.g * p.m6 * p.r6z * t5 * t7 * t12),
+        fma(-1.0 / p.r_weight[4], t152, p.g * p.m6 * p.r6z * t104),
         -(1.0 / p.r_weight[5]) * t151,
     ]
 }
@@ -4837,4 +7654,13 @@ pub fn unpack(s: &[f64; RICCATI]) -> [[f64; STATE]; STATE] {
             s[77],
         ],
     ]
+}
+/// `a·b + c`: one fused multiply-add (`f64::mul_add`) where the target
+/// has FMA (`-C target-cpu=native` on current x86-64; every aarch64),
+/// else `a * b + c` with its two roundings.
+#[inline(always)]
+#[allow(dead_code)]
+fn fma(a: f64, b: f64, c: f64) -> f64 {
+    #[cfg(any(target_feature = "fma", target_arch = "aarch64"))] { a.mul_add(b, c) }
+    #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))] { a * b + c }
 }

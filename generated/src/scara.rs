@@ -67,17 +67,20 @@ impl Default for Params {
 /// M(q) of eq. 1 (symmetric positive definite, Property 1), derived from the kinematics: Σₖ mₖ Jvₖᵀ Jvₖ + Jωₖᵀ Iₖ Jωₖ with the Jacobians of link k in its own frame.
 pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let q2 = q[1];
-    let t0 = p.a2 * p.a2 * (p.m2 + 4.0 * p.m3);
-    let t1 = p.a1 * p.a2 * q2.cos() * (p.m2 + 2.0 * p.m3);
-    let t2 = p.i2zz + p.i3zz + 0.25 * t0 + 0.5 * t1;
+    let t0 = p.a2 * p.a2 * fma(4.0, p.m3, p.m2);
+    let t1 = p.a1 * p.a2 * q2.cos() * fma(2.0, p.m3, p.m2);
+    let t2 = fma(0.5, t1, fma(0.25, t0, p.i2zz + p.i3zz));
     [
         [
-            p.i1zz + p.i2zz + p.i3zz + 0.25 * t0 + t1
-                + 0.25 * p.a1 * p.a1 * (p.m1 + 4.0 * p.m2 + 4.0 * p.m3),
+            fma(
+                0.25 * p.a1 * p.a1,
+                fma(4.0, p.m3, fma(4.0, p.m2, p.m1)),
+                fma(0.25, t0, p.i1zz + p.i2zz + p.i3zz) + t1,
+            ),
             t2,
             0.0,
         ],
-        [t2, p.i2zz + p.i3zz + 0.25 * t0, 0.0],
+        [t2, fma(0.25, t0, p.i2zz + p.i3zz), 0.0],
         [0.0, 0.0, p.m3],
     ]
 }
@@ -91,10 +94,10 @@ pub fn coriolis_matrix(
     let dq1 = dq[0];
     let dq2 = dq[1];
     let t0 = q2.sin();
-    let t1 = p.m2 + 2.0 * p.m3;
+    let t1 = fma(2.0, p.m3, p.m2);
     let t2 = dq2 * p.a1 * p.a2 * t0 * t1;
     let t3 = dq1 * p.a1 * p.a2 * t0 * t1;
-    [[-0.5 * t2, -0.5 * t2 - 0.5 * t3, 0.0], [0.5 * t3, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    [[-0.5 * t2, fma(-0.5, t3, -0.5 * t2), 0.0], [0.5 * t3, 0.0, 0.0], [0.0, 0.0, 0.0]]
 }
 /// G(q) of eq. 1, derived from the kinematics: G = ∂V/∂q with V = −Σₖ mₖ gᵀ p_cₖ (world-frame centres of mass).
 pub fn gravity(p: &Params, _q: &[f64; DOF]) -> [f64; DOF] {
@@ -111,10 +114,14 @@ pub fn coriolis_times(
     let dq1 = dq[0];
     let dq2 = dq[1];
     let t0 = q2.sin();
-    let t1 = p.m2 + 2.0 * p.m3;
+    let t1 = fma(2.0, p.m3, p.m2);
     [
-        (-0.5 * dq2 * p.a1 * p.a2 * t0 * t1 - 0.5 * dq1 * p.a1 * p.a2 * t0 * t1) * v[1]
-            - 0.5 * dq2 * p.a1 * p.a2 * t0 * t1 * v[0],
+        fma(
+            -0.5 * dq2 * p.a1 * p.a2 * t0 * t1,
+            v[0],
+            fma(-0.5 * dq1 * p.a1 * p.a2 * t0, t1, -0.5 * dq2 * p.a1 * p.a2 * t0 * t1)
+                * v[1],
+        ),
         0.5 * dq1 * p.a1 * p.a2 * t0 * t1 * v[0],
         0.0,
     ]
@@ -122,13 +129,20 @@ pub fn coriolis_times(
 /// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
 pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
     let q2 = q[1];
-    let t0 = p.a2 * p.a2 * (p.m2 + 4.0 * p.m3);
-    let t1 = p.a1 * p.a2 * q2.cos() * (p.m2 + 2.0 * p.m3);
-    let t2 = p.i2zz + p.i3zz + 0.25 * t0 + 0.5 * t1;
+    let t0 = p.a2 * p.a2 * fma(4.0, p.m3, p.m2);
+    let t1 = p.a1 * p.a2 * q2.cos() * fma(2.0, p.m3, p.m2);
+    let t2 = fma(0.5, t1, fma(0.25, t0, p.i2zz + p.i3zz));
     [
-        (p.i1zz + p.i2zz + p.i3zz + 0.25 * t0 + t1
-            + 0.25 * p.a1 * p.a1 * (p.m1 + 4.0 * p.m2 + 4.0 * p.m3)) * v[0] + t2 * v[1],
-        t2 * v[0] + (p.i2zz + p.i3zz + 0.25 * t0) * v[1],
+        fma(
+            t2,
+            v[1],
+            fma(
+                0.25 * p.a1 * p.a1,
+                fma(4.0, p.m3, fma(4.0, p.m2, p.m1)),
+                fma(0.25, t0, p.i1zz + p.i2zz + p.i3zz) + t1,
+            ) * v[0],
+        ),
+        fma(fma(0.25, t0, p.i2zz + p.i3zz), v[1], t2 * v[0]),
         p.m3 * v[2],
     ]
 }
@@ -141,28 +155,31 @@ pub fn state_matrices(
     let dq1 = x[3];
     let dq2 = x[4];
     let t0 = q2.sin();
-    let t1 = p.m2 + 2.0 * p.m3;
-    let t2 = p.a2 * p.a2 * (p.m2 + 4.0 * p.m3);
+    let t1 = fma(2.0, p.m3, p.m2);
+    let t2 = p.a2 * p.a2 * fma(4.0, p.m3, p.m2);
     let t3 = p.a1 * p.a2 * q2.cos() * t1;
     let t4 = dq2 * p.a1 * p.a2 * t0 * t1;
     let t5 = dq1 * p.a1 * p.a2 * t0 * t1;
-    let t6 = p.i1zz + p.i2zz + p.i3zz + 0.25 * t2 + t3
-        + 0.25 * p.a1 * p.a1 * (p.m1 + 4.0 * p.m2 + 4.0 * p.m3);
+    let t6 = fma(
+        0.25 * p.a1 * p.a1,
+        fma(4.0, p.m3, fma(4.0, p.m2, p.m1)),
+        fma(0.25, t2, p.i1zz + p.i2zz + p.i3zz) + t3,
+    );
     let t7 = 1.0 / t6;
-    let t8 = (p.i2zz + p.i3zz + 0.25 * t2 + 0.5 * t3) * t7;
-    let t9 = 1.0 / (p.i2zz + p.i3zz + 0.25 * t2 - t6 * t8 * t8);
+    let t8 = fma(0.5, t3, fma(0.25, t2, p.i2zz + p.i3zz)) * t7;
+    let t9 = 1.0 / fma(-t6 * t8, t8, fma(0.25, t2, p.i2zz + p.i3zz));
     let t10 = -t8;
     let t11 = t9 * t10;
     let t12 = -0.5 * t4;
-    let t13 = t9 * (0.5 * t5 - t8 * t12);
-    let t14 = -0.5 * t4 - 0.5 * t5;
+    let t13 = t9 * fma(-t8, t12, 0.5 * t5);
+    let t14 = fma(-0.5, t5, -0.5 * t4);
     let t15 = t9 * (-t8 * t14);
     (
         [
             [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-            [0.0, 0.0, 0.0, -(t7 * t12 - t8 * t13), -(t7 * t14 - t8 * t15), 0.0],
+            [0.0, 0.0, 0.0, -fma(-t8, t13, t7 * t12), -fma(-t8, t15, t7 * t14), 0.0],
             [0.0, 0.0, 0.0, -t13, -t15, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         ],
@@ -170,7 +187,7 @@ pub fn state_matrices(
             [0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0],
-            [t7 + t9 * t10 * t10, t11, 0.0],
+            [fma(t9 * t10, t10, t7), t11, 0.0],
             [t11, t9, 0.0],
             [0.0, 0.0, 1.0 / p.m3],
         ],
@@ -183,18 +200,24 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let dq2 = x[4];
     let dq3 = x[5];
     let t0 = q2.sin();
-    let t1 = p.m2 + 2.0 * p.m3;
-    let t2 = p.a2 * p.a2 * (p.m2 + 4.0 * p.m3);
+    let t1 = fma(2.0, p.m3, p.m2);
+    let t2 = p.a2 * p.a2 * fma(4.0, p.m3, p.m2);
     let t3 = p.a1 * p.a2 * q2.cos() * t1;
-    let t4 = p.i1zz + p.i2zz + p.i3zz + 0.25 * t2 + t3
-        + 0.25 * p.a1 * p.a1 * (p.m1 + 4.0 * p.m2 + 4.0 * p.m3);
+    let t4 = fma(
+        0.25 * p.a1 * p.a1,
+        fma(4.0, p.m3, fma(4.0, p.m2, p.m1)),
+        fma(0.25, t2, p.i1zz + p.i2zz + p.i3zz) + t3,
+    );
     let t5 = 1.0 / t4;
-    let t6 = (p.i2zz + p.i3zz + 0.25 * t2 + 0.5 * t3) * t5;
-    let t7 = u[0] + 0.5 * dq1 * dq2 * p.a1 * p.a2 * t0 * t1
-        - dq2 * (-0.5 * dq2 * p.a1 * p.a2 * t0 * t1 - 0.5 * dq1 * p.a1 * p.a2 * t0 * t1);
-    let t8 = (1.0 / (p.i2zz + p.i3zz + 0.25 * t2 - t4 * t6 * t6))
-        * (u[1] - 0.5 * dq1 * dq1 * p.a1 * p.a2 * t0 * t1 - t6 * t7);
-    [dq1, dq2, dq3, t5 * t7 - t6 * t8, t8, (1.0 / p.m3) * (p.g * p.m3 + u[2])]
+    let t6 = fma(0.5, t3, fma(0.25, t2, p.i2zz + p.i3zz)) * t5;
+    let t7 = fma(
+        -dq2,
+        fma(-0.5 * dq1 * p.a1 * p.a2 * t0, t1, -0.5 * dq2 * p.a1 * p.a2 * t0 * t1),
+        fma(0.5 * dq1 * dq2 * p.a1 * p.a2 * t0, t1, u[0]),
+    );
+    let t8 = (1.0 / fma(-t4 * t6, t6, fma(0.25, t2, p.i2zz + p.i3zz)))
+        * fma(-t6, t7, fma(-0.5 * dq1 * dq1 * p.a1 * p.a2 * t0, t1, u[1]));
+    [dq1, dq2, dq3, fma(-t6, t8, t5 * t7), t8, (1.0 / p.m3) * fma(p.g, p.m3, u[2])]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
 ///
@@ -255,45 +278,62 @@ fn riccati_rhs_part0(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; 
     let s56 = s[19];
     let s66 = s[20];
     let t0 = q2.sin();
-    let t1 = p.m2 + 2.0 * p.m3;
-    let t2 = p.a2 * p.a2 * (p.m2 + 4.0 * p.m3);
+    let t1 = fma(2.0, p.m3, p.m2);
+    let t2 = p.a2 * p.a2 * fma(4.0, p.m3, p.m2);
     let t3 = p.a1 * p.a2 * q2.cos() * t1;
     let t4 = dq2 * p.a1 * p.a2 * t0 * t1;
     let t5 = dq1 * p.a1 * p.a2 * t0 * t1;
-    let t6 = p.i1zz + p.i2zz + p.i3zz + 0.25 * t2 + t3
-        + 0.25 * p.a1 * p.a1 * (p.m1 + 4.0 * p.m2 + 4.0 * p.m3);
+    let t6 = fma(
+        0.25 * p.a1 * p.a1,
+        fma(4.0, p.m3, fma(4.0, p.m2, p.m1)),
+        fma(0.25, t2, p.i1zz + p.i2zz + p.i3zz) + t3,
+    );
     let t7 = 1.0 / t6;
-    let t8 = (p.i2zz + p.i3zz + 0.25 * t2 + 0.5 * t3) * t7;
-    let t9 = 1.0 / (p.i2zz + p.i3zz + 0.25 * t2 - t6 * t8 * t8);
+    let t8 = fma(0.5, t3, fma(0.25, t2, p.i2zz + p.i3zz)) * t7;
+    let t9 = 1.0 / fma(-t6 * t8, t8, fma(0.25, t2, p.i2zz + p.i3zz));
     let t10 = 1.0 / p.m3;
     let t11 = -t8;
-    let t12 = t7 + t9 * t11 * t11;
+    let t12 = fma(t9 * t11, t11, t7);
     let t13 = t9 * t11;
     let t14 = 1.0 / p.r_weight[0];
     let t15 = 1.0 / p.r_weight[1];
     let t16 = -0.5 * t4;
-    let t17 = t9 * (0.5 * t5 - t8 * t16);
-    let t18 = -0.5 * t4 - 0.5 * t5;
+    let t17 = t9 * fma(-t8, t16, 0.5 * t5);
+    let t18 = fma(-0.5, t5, -0.5 * t4);
     let t19 = t9 * (-t8 * t18);
-    let t20 = -(t7 * t16 - t8 * t17);
-    let t21 = -(t7 * t18 - t8 * t19);
+    let t20 = -fma(-t8, t17, t7 * t16);
+    let t21 = -fma(-t8, t19, t7 * t18);
     let t22 = -t17;
     let t23 = -t19;
-    let t24 = t12 * t12 * t14 + t13 * t13 * t15;
-    let t25 = t12 * t13 * t14 + t9 * t13 * t15;
-    let t26 = t13 * t13 * t14 + t9 * t9 * t15;
+    let t24 = fma(t13 * t13, t15, t12 * t12 * t14);
+    let t25 = fma(t9 * t13, t15, t12 * t13 * t14);
+    let t26 = fma(t9 * t9, t15, t13 * t13 * t14);
     let t27 = t10 * t10 * (1.0 / p.r_weight[2]);
-    let t28 = s24 * t24 + s25 * t25;
-    let t29 = s24 * t25 + s25 * t26;
-    let t30 = s34 * t24 + s35 * t25;
-    let t31 = s34 * t25 + s35 * t26;
+    let t28 = fma(s25, t25, s24 * t24);
+    let t29 = fma(s25, t26, s24 * t25);
+    let t30 = fma(s35, t25, s34 * t24);
+    let t31 = fma(s35, t26, s34 * t25);
     let t32 = s45 * t25;
-    let t33 = s44 * t24 + t32;
-    let t34 = s44 * t25 + s45 * t26;
-    let t35 = s45 * t24 + s55 * t25;
-    let t36 = t32 + s55 * t26;
-    let t37 = s46 * t24 + s56 * t25;
-    let t38 = s46 * t25 + s56 * t26;
+    let t33 = fma(s44, t24, t32);
+    let t34 = fma(s45, t26, s44 * t25);
+    let t35 = fma(s55, t25, s45 * t24);
+    let t36 = fma(s55, t26, t32);
+    let t37 = fma(s56, t25, s46 * t24);
+    let t38 = fma(s56, t26, s46 * t25);
+    let t0_f = fma(-s15, t22, fma(-s14, t20, fma(s14, t33, -s11)));
+    let t1_f = fma(-s15, t23, fma(-s14, t21, fma(s14, t35, -s12)));
+    let t2_f = fma(-s25, t22, fma(-s24, t20, fma(s24, t33, -s12)));
+    let t3_f = fma(-s25, t23, fma(-s24, t21, fma(s24, t35, -s22)));
+    let t4_f = fma(-s35, t22, fma(-s34, t20, fma(s34, t33, -s13)));
+    let t5_f = fma(-s35, t23, fma(-s34, t21, fma(s34, t35, -s23)));
+    let t6_f = fma(
+        -2.0 * s45,
+        t22,
+        fma(-2.0 * s44, t20, fma(-2.0, s14, s44 * t33) - p.q_weight[3]),
+    );
+    let t7_f = fma(-s45, t23, fma(-s44, t21, fma(s44, t35, -s15) - s24));
+    let t8_f = fma(s45, t36, fma(-s55, t22, fma(-s45, t20, t7_f)));
+    let t9_f = fma(-s56, t22, fma(-s46, t20, fma(s44, t37, -s16) - s34));
     [
         t27,
         t35,
@@ -304,27 +344,32 @@ fn riccati_rhs_part0(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; 
         s55 * t23,
         s46 * t21,
         s56 * t23,
-        s14 * (s14 * t24 + s15 * t25) - p.q_weight[0] + s15 * (s14 * t25 + s15 * t26)
-            + s16 * s16 * t27,
-        s14 * t28 + s15 * t29 + s16 * s26 * t27,
-        s14 * t30 + s15 * t31 + s16 * s36 * t27,
-        s14 * t33 - s11 - s14 * t20 - s15 * t22 + s15 * t34 + s16 * s46 * t27,
-        s14 * t35 - s12 - s14 * t21 - s15 * t23 + s15 * t36 + s16 * s56 * t27,
-        s14 * t37 - s13 + s15 * t38 + s16 * s66 * t27,
-        s24 * t28 - p.q_weight[1] + s25 * t29 + s26 * s26 * t27,
-        s24 * t30 + s25 * t31 + s26 * s36 * t27,
-        s24 * t33 - s12 - s24 * t20 - s25 * t22 + s25 * t34 + s26 * s46 * t27,
-        s24 * t35 - s22 - s24 * t21 - s25 * t23 + s25 * t36 + s26 * s56 * t27,
-        s24 * t37 - s23 + s25 * t38 + s26 * s66 * t27,
-        s34 * t30 - p.q_weight[2] + s35 * t31 + s36 * s36 * t27,
-        s34 * t33 - s13 - s34 * t20 - s35 * t22 + s35 * t34 + s36 * s46 * t27,
-        s34 * t35 - s23 - s34 * t21 - s35 * t23 + s35 * t36 + s36 * s56 * t27,
-        s34 * t37 - s33 + s35 * t38 + s36 * s66 * t27,
-        s44 * t33 - 2.0 * s14 - p.q_weight[3] - 2.0 * s44 * t20 - 2.0 * s45 * t22
-            + s45 * t34 + s46 * s46 * t27,
-        s44 * t35 - s15 - s24 - s44 * t21 - s45 * t23 - s45 * t20 - s55 * t22 + s45 * t36
-            + s46 * s56 * t27,
-        s44 * t37 - s16 - s34 - s46 * t20 - s56 * t22 + s45 * t38 + s46 * s66 * t27,
+        fma(
+            s16 * s16,
+            t27,
+            fma(
+                s15,
+                fma(s15, t26, s14 * t25),
+                fma(s14, fma(s15, t25, s14 * t24), -p.q_weight[0]),
+            ),
+        ),
+        fma(s16 * s26, t27, fma(s15, t29, s14 * t28)),
+        fma(s16 * s36, t27, fma(s15, t31, s14 * t30)),
+        fma(s16 * s46, t27, fma(s15, t34, t0_f)),
+        fma(s16 * s56, t27, fma(s15, t36, t1_f)),
+        fma(s16 * s66, t27, fma(s15, t38, fma(s14, t37, -s13))),
+        fma(s26 * s26, t27, fma(s25, t29, fma(s24, t28, -p.q_weight[1]))),
+        fma(s26 * s36, t27, fma(s25, t31, s24 * t30)),
+        fma(s26 * s46, t27, fma(s25, t34, t2_f)),
+        fma(s26 * s56, t27, fma(s25, t36, t3_f)),
+        fma(s26 * s66, t27, fma(s25, t38, fma(s24, t37, -s23))),
+        fma(s36 * s36, t27, fma(s35, t31, fma(s34, t30, -p.q_weight[2]))),
+        fma(s36 * s46, t27, fma(s35, t34, t4_f)),
+        fma(s36 * s56, t27, fma(s35, t36, t5_f)),
+        fma(s36 * s66, t27, fma(s35, t38, fma(s34, t37, -s33))),
+        fma(s46 * s46, t27, fma(s45, t34, t6_f)),
+        fma(s46 * s56, t27, t8_f),
+        fma(s46 * s66, t27, fma(s45, t38, t9_f)),
     ]
 }
 #[inline(never)]
@@ -343,11 +388,23 @@ fn riccati_rhs_part1(
     let s55 = s[18];
     let s56 = s[19];
     let s66 = s[20];
+    let t0_f = fma(
+        -2.0,
+        p0[6],
+        fma(-2.0, p0[5], fma(-2.0, s25, s45 * p0[1]) - p.q_weight[4]),
+    );
     [
-        s45 * p0[1] - 2.0 * s25 - p.q_weight[4] - 2.0 * p0[5] - 2.0 * p0[6] + s55 * p0[2]
-            + s56 * s56 * p0[0],
-        s45 * p0[3] - s26 - s35 - p0[7] - p0[8] + s55 * p0[4] + s56 * s66 * p0[0],
-        s46 * p0[3] - 2.0 * s36 - p.q_weight[5] + s56 * p0[4] + s66 * s66 * p0[0],
+        fma(s56 * s56, p0[0], fma(s55, p0[2], t0_f)),
+        fma(
+            s56 * s66,
+            p0[0],
+            fma(s55, p0[4], fma(s45, p0[3], -s26) - s35 - p0[7] - p0[8]),
+        ),
+        fma(
+            s66 * s66,
+            p0[0],
+            fma(s56, p0[4], fma(-2.0, s36, s46 * p0[3]) - p.q_weight[5]),
+        ),
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -378,28 +435,35 @@ pub fn control(
     let s55 = s[18];
     let s56 = s[19];
     let s66 = s[20];
-    let t0 = p.a2 * p.a2 * (p.m2 + 4.0 * p.m3);
-    let t1 = p.a1 * p.a2 * q2.cos() * (p.m2 + 2.0 * p.m3);
-    let t2 = p.i1zz + p.i2zz + p.i3zz + 0.25 * t0 + t1
-        + 0.25 * p.a1 * p.a1 * (p.m1 + 4.0 * p.m2 + 4.0 * p.m3);
+    let t0 = p.a2 * p.a2 * fma(4.0, p.m3, p.m2);
+    let t1 = p.a1 * p.a2 * q2.cos() * fma(2.0, p.m3, p.m2);
+    let t2 = fma(
+        0.25 * p.a1 * p.a1,
+        fma(4.0, p.m3, fma(4.0, p.m2, p.m1)),
+        fma(0.25, t0, p.i1zz + p.i2zz + p.i3zz) + t1,
+    );
     let t3 = 1.0 / t2;
-    let t4 = (p.i2zz + p.i3zz + 0.25 * t0 + 0.5 * t1) * t3;
+    let t4 = fma(0.5, t1, fma(0.25, t0, p.i2zz + p.i3zz)) * t3;
     let t5 = q1 - x_ref[0];
     let t6 = q2 - x_ref[1];
     let t7 = q3 - x_ref[2];
     let t8 = dq1 - x_ref[3];
     let t9 = dq2 - x_ref[4];
     let t10 = dq3 - x_ref[5];
-    let t11 = s14 * t5 + s24 * t6 + s34 * t7 + s44 * t8 + s45 * t9 + s46 * t10;
-    let t12 = (1.0 / (p.i2zz + p.i3zz + 0.25 * t0 - t2 * t4 * t4))
-        * (s15 * t5 + s25 * t6 + s35 * t7 + s45 * t8 + s55 * t9 + s56 * t10 - t4 * t11);
+    let t0_f = fma(s44, t8, fma(s34, t7, fma(s24, t6, s14 * t5)));
+    let t11 = fma(s46, t10, fma(s45, t9, t0_f));
+    let t1_f = fma(s45, t8, fma(s35, t7, fma(s25, t6, s15 * t5)));
+    let t12 = (1.0 / fma(-t2 * t4, t4, fma(0.25, t0, p.i2zz + p.i3zz)))
+        * fma(-t4, t11, fma(s56, t10, fma(s55, t9, t1_f)));
+    let t2_f = fma(s46, t8, fma(s36, t7, fma(s26, t6, s16 * t5)));
     [
-        -(1.0 / p.r_weight[0]) * (t3 * t11 - t4 * t12),
+        -(1.0 / p.r_weight[0]) * fma(-t4, t12, t3 * t11),
         -(1.0 / p.r_weight[1]) * t12,
-        -p.g * p.m3
-            - (1.0 / p.r_weight[2])
-                * ((1.0 / p.m3)
-                    * (s16 * t5 + s26 * t6 + s36 * t7 + s46 * t8 + s56 * t9 + s66 * t10)),
+        fma(
+            -1.0 / p.r_weight[2],
+            (1.0 / p.m3) * fma(s66, t10, fma(s56, t9, t2_f)),
+            -p.g * p.m3,
+        ),
     ]
 }
 /// ∂Ṡ/∂s of `riccati_rhs`, row k = packed Ṡ entry, column l = packed S entry.
@@ -947,33 +1011,36 @@ fn riccati_jacobian_s_shared(
     let s56 = s[19];
     let s66 = s[20];
     let t0 = q2.sin();
-    let t1 = p.m2 + 2.0 * p.m3;
-    let t2 = p.a2 * p.a2 * (p.m2 + 4.0 * p.m3);
+    let t1 = fma(2.0, p.m3, p.m2);
+    let t2 = p.a2 * p.a2 * fma(4.0, p.m3, p.m2);
     let t3 = p.a1 * p.a2 * q2.cos() * t1;
     let t4 = dq2 * p.a1 * p.a2 * t0 * t1;
     let t5 = dq1 * p.a1 * p.a2 * t0 * t1;
-    let t6 = p.i1zz + p.i2zz + p.i3zz + 0.25 * t2 + t3
-        + 0.25 * p.a1 * p.a1 * (p.m1 + 4.0 * p.m2 + 4.0 * p.m3);
+    let t6 = fma(
+        0.25 * p.a1 * p.a1,
+        fma(4.0, p.m3, fma(4.0, p.m2, p.m1)),
+        fma(0.25, t2, p.i1zz + p.i2zz + p.i3zz) + t3,
+    );
     let t7 = 1.0 / t6;
-    let t8 = (p.i2zz + p.i3zz + 0.25 * t2 + 0.5 * t3) * t7;
-    let t9 = 1.0 / (p.i2zz + p.i3zz + 0.25 * t2 - t6 * t8 * t8);
+    let t8 = fma(0.5, t3, fma(0.25, t2, p.i2zz + p.i3zz)) * t7;
+    let t9 = 1.0 / fma(-t6 * t8, t8, fma(0.25, t2, p.i2zz + p.i3zz));
     let t10 = 1.0 / p.m3;
     let t11 = -t8;
-    let t12 = t7 + t9 * t11 * t11;
+    let t12 = fma(t9 * t11, t11, t7);
     let t13 = t9 * t11;
     let t14 = 1.0 / p.r_weight[0];
     let t15 = 1.0 / p.r_weight[1];
     let t16 = -0.5 * t4;
-    let t17 = t9 * (0.5 * t5 - t8 * t16);
-    let t18 = -0.5 * t4 - 0.5 * t5;
+    let t17 = t9 * fma(-t8, t16, 0.5 * t5);
+    let t18 = fma(-0.5, t5, -0.5 * t4);
     let t19 = t9 * (-t8 * t18);
-    let t20 = -(t7 * t16 - t8 * t17);
-    let t21 = -(t7 * t18 - t8 * t19);
+    let t20 = -fma(-t8, t17, t7 * t16);
+    let t21 = -fma(-t8, t19, t7 * t18);
     let t22 = -t17;
     let t23 = -t19;
-    let t24 = t12 * t12 * t14 + t13 * t13 * t15;
-    let t25 = t12 * t13 * t14 + t9 * t13 * t15;
-    let t26 = t13 * t13 * t14 + t9 * t9 * t15;
+    let t24 = fma(t13 * t13, t15, t12 * t12 * t14);
+    let t25 = fma(t9 * t13, t15, t12 * t13 * t14);
+    let t26 = fma(t9 * t9, t15, t13 * t13 * t14);
     let t27 = t10 * t10 * (1.0 / p.r_weight[2]);
     let t28 = s14 * t24;
     let t29 = s15 * t25;
@@ -1147,7 +1214,7 @@ fn riccati_jacobian_s_col3(
     w: &[f64; 45],
 ) -> [f64; 21] {
     [
-        2.0 * w[4] + 2.0 * w[5],
+        fma(2.0, w[5], 2.0 * w[4]),
         w[13],
         w[20],
         w[41],
@@ -1178,7 +1245,7 @@ fn riccati_jacobian_s_col4(
     w: &[f64; 45],
 ) -> [f64; 21] {
     [
-        2.0 * w[7] + 2.0 * w[8],
+        fma(2.0, w[8], 2.0 * w[7]),
         w[16],
         w[23],
         w[42],
@@ -1308,7 +1375,7 @@ fn riccati_jacobian_s_col8(
         0.0,
         0.0,
         0.0,
-        2.0 * w[11] + 2.0 * w[12],
+        fma(2.0, w[12], 2.0 * w[11]),
         w[20],
         w[41],
         w[43],
@@ -1339,7 +1406,7 @@ fn riccati_jacobian_s_col9(
         0.0,
         0.0,
         0.0,
-        2.0 * w[14] + 2.0 * w[15],
+        fma(2.0, w[15], 2.0 * w[14]),
         w[23],
         w[42],
         w[44],
@@ -1437,7 +1504,7 @@ fn riccati_jacobian_s_col12(
         0.0,
         0.0,
         0.0,
-        2.0 * w[18] + 2.0 * w[19],
+        fma(2.0, w[19], 2.0 * w[18]),
         w[41],
         w[43],
         w[36],
@@ -1468,7 +1535,7 @@ fn riccati_jacobian_s_col13(
         0.0,
         0.0,
         0.0,
-        2.0 * w[21] + 2.0 * w[22],
+        fma(2.0, w[22], 2.0 * w[21]),
         w[42],
         w[44],
         w[39],
@@ -1534,7 +1601,7 @@ fn riccati_jacobian_s_col15(
         w[20],
         0.0,
         0.0,
-        2.0 * w[25] - 2.0 * w[0] + 2.0 * w[26],
+        fma(2.0, w[26], fma(-2.0, w[0], 2.0 * w[25])),
         w[43],
         w[36],
         0.0,
@@ -1565,10 +1632,10 @@ fn riccati_jacobian_s_col16(
         w[23],
         w[20],
         0.0,
-        2.0 * w[27] - 2.0 * w[2] + 2.0 * w[28],
-        w[25] - w[0] - w[3] + 2.0 * w[26] + w[32],
+        fma(2.0, w[28], fma(-2.0, w[2], 2.0 * w[27])),
+        fma(2.0, w[26], w[25] - w[0] - w[3]) + w[32],
         w[39],
-        2.0 * w[30] - 2.0 * w[1] + 2.0 * w[31],
+        fma(2.0, w[31], fma(-2.0, w[1], 2.0 * w[30])),
         w[36],
         0.0,
     ]
@@ -1601,7 +1668,7 @@ fn riccati_jacobian_s_col17(
         w[25] - w[0] + w[26] + w[40],
         0.0,
         w[43],
-        2.0 * w[34] + 2.0 * w[35],
+        fma(2.0, w[35], 2.0 * w[34]),
     ]
 }
 #[inline(never)]
@@ -1630,7 +1697,7 @@ fn riccati_jacobian_s_col18(
         0.0,
         w[42],
         0.0,
-        2.0 * w[26] - 2.0 * w[3] + 2.0 * w[32],
+        fma(2.0, w[32], fma(-2.0, w[3], 2.0 * w[26])),
         w[39],
         0.0,
     ]
@@ -1663,7 +1730,7 @@ fn riccati_jacobian_s_col19(
         w[42],
         2.0 * w[33],
         w[26] - w[3] + w[32] + w[40],
-        2.0 * w[37] + 2.0 * w[38],
+        fma(2.0, w[38], 2.0 * w[37]),
     ]
 }
 #[inline(never)]
@@ -1756,20 +1823,23 @@ fn riccati_jacobian_x_shared(
     let s56 = s[19];
     let t0 = q2.cos();
     let t1 = q2.sin();
-    let t2 = p.m2 + 2.0 * p.m3;
-    let t3 = p.a2 * p.a2 * (p.m2 + 4.0 * p.m3);
+    let t2 = fma(2.0, p.m3, p.m2);
+    let t3 = p.a2 * p.a2 * fma(4.0, p.m3, p.m2);
     let t4 = p.a1 * p.a2 * t0 * t2;
-    let t5 = p.i2zz + p.i3zz + 0.25 * t3 + 0.5 * t4;
+    let t5 = fma(0.5, t4, fma(0.25, t3, p.i2zz + p.i3zz));
     let t6 = p.a1 * p.a2 * t1 * t2;
-    let t7 = p.i1zz + p.i2zz + p.i3zz + 0.25 * t3 + t4
-        + 0.25 * p.a1 * p.a1 * (p.m1 + 4.0 * p.m2 + 4.0 * p.m3);
+    let t7 = fma(
+        0.25 * p.a1 * p.a1,
+        fma(4.0, p.m3, fma(4.0, p.m2, p.m1)),
+        fma(0.25, t3, p.i1zz + p.i2zz + p.i3zz) + t4,
+    );
     let t8 = 1.0 / t7;
     let t9 = t5 * t8;
-    let t10 = p.i2zz + p.i3zz + 0.25 * t3 - t7 * t9 * t9;
+    let t10 = fma(-t7 * t9, t9, fma(0.25, t3, p.i2zz + p.i3zz));
     let t11 = 1.0 / t10;
     let t12 = -0.5 * t6;
     let t13 = t11 * (-t9 * t12);
-    let t14 = -(t8 * t12 - t9 * t13);
+    let t14 = -fma(-t9, t13, t8 * t12);
     let t15 = -t13;
     let t16 = s45 * t14;
     let t17 = s55 * t15;
@@ -1784,15 +1854,15 @@ fn riccati_jacobian_x_shared(
         t9,
         t10,
         t11,
-        -s14 * t14 - s15 * t15,
-        -s24 * t14 - s25 * t15,
-        -s34 * t14 - s35 * t15,
+        fma(-s15, t15, -s14 * t14),
+        fma(-s25, t15, -s24 * t14),
+        fma(-s35, t15, -s34 * t14),
         s44 * t14,
         s45 * t15,
         t16,
         t17,
-        -s46 * t14 - s56 * t15,
-        -2.0 * t16 - 2.0 * t17,
+        fma(-s56, t15, -s46 * t14),
+        fma(-2.0, t17, -2.0 * t16),
     ]
 }
 #[inline(never)]
@@ -1849,67 +1919,68 @@ fn riccati_jacobian_x_col1(
     let t0 = dq2 * p.a1 * p.a2 * w[1] * w[2];
     let t1 = dq1 * p.a1 * p.a2 * w[1] * w[2];
     let t2 = -w[7];
-    let t3 = w[6] + w[9] * t2 * t2;
+    let t3 = fma(w[9] * t2, t2, w[6]);
     let t4 = w[9] * t2;
     let t5 = 1.0 / p.r_weight[0];
     let t6 = 1.0 / p.r_weight[1];
     let t7 = -0.5 * t0;
-    let t8 = 0.5 * t1 - w[7] * t7;
-    let t9 = -0.5 * t0 - 0.5 * t1;
+    let t8 = fma(-w[7], t7, 0.5 * t1);
+    let t9 = fma(-0.5, t1, -0.5 * t0);
     let t10 = -w[7] * t9;
     let t11 = -w[4];
     let t12 = -t11 / (w[5] * w[5]);
-    let t13 = w[3] * t12 - 0.5 * p.a1 * p.a2 * w[1] * w[2] * w[6];
-    let t14 = -(-w[7] * w[7] * t11 - 2.0 * w[5] * w[7] * t13) / (w[8] * w[8]);
+    let t13 = fma(-0.5 * p.a1 * p.a2 * w[1] * w[2], w[6], w[3] * t12);
+    let t14 = -fma(-2.0 * w[5] * w[7], t13, -w[7] * w[7] * t11) / (w[8] * w[8]);
     let t15 = dq2 * p.a1 * p.a2 * w[0] * w[2];
     let t16 = dq1 * p.a1 * p.a2 * w[0] * w[2];
     let t17 = -t13;
-    let t18 = t12 + t2 * t2 * t14 + 2.0 * w[9] * t2 * t17;
-    let t19 = t2 * t14 + w[9] * t17;
-    let t20 = 2.0 * t3 * t5 * t18 + 2.0 * t4 * t6 * t19;
-    let t21 = t4 * t5 * t18 + t3 * t5 * t19 + t4 * t6 * t14 + w[9] * t6 * t19;
-    let t22 = 2.0 * t4 * t5 * t19 + 2.0 * w[9] * t6 * t14;
-    let t23 = s24 * t20 + s25 * t21;
-    let t24 = s24 * t21 + s25 * t22;
-    let t25 = s34 * t20 + s35 * t21;
-    let t26 = s34 * t21 + s35 * t22;
+    let t18 = fma(2.0 * w[9] * t2, t17, fma(t2 * t2, t14, t12));
+    let t19 = fma(w[9], t17, t2 * t14);
+    let t20 = fma(2.0 * t4 * t6, t19, 2.0 * t3 * t5 * t18);
+    let t21 = fma(w[9] * t6, t19, fma(t4 * t6, t14, fma(t3 * t5, t19, t4 * t5 * t18)));
+    let t22 = fma(2.0 * w[9] * t6, t14, 2.0 * t4 * t5 * t19);
+    let t23 = fma(s25, t21, s24 * t20);
+    let t24 = fma(s25, t22, s24 * t21);
+    let t25 = fma(s35, t21, s34 * t20);
+    let t26 = fma(s35, t22, s34 * t21);
     let t27 = -0.5 * t15;
-    let t28 = t8 * t14 + w[9] * (0.5 * t16 - t7 * t13 - w[7] * t27);
-    let t29 = -(t7 * t12 + w[6] * t27 - (w[9] * t8) * t13 - w[7] * t28);
+    let t28 = fma(w[9], fma(-w[7], t27, fma(-t7, t13, 0.5 * t16)), t8 * t14);
+    let t29 = -fma(-w[7], t28, fma(-w[9] * t8, t13, fma(w[6], t27, t7 * t12)));
     let t30 = -t28;
     let t31 = s45 * t21;
-    let t32 = s44 * t20 + t31;
-    let t33 = s44 * t21 + s45 * t22;
-    let t34 = -0.5 * t15 - 0.5 * t16;
-    let t35 = t10 * t14 + w[9] * (-t9 * t13 - w[7] * t34);
-    let t36 = -(t9 * t12 + w[6] * t34 - (w[9] * t10) * t13 - w[7] * t35);
+    let t32 = fma(s44, t20, t31);
+    let t33 = fma(s45, t22, s44 * t21);
+    let t34 = fma(-0.5, t16, -0.5 * t15);
+    let t35 = fma(w[9], fma(-w[7], t34, -t9 * t13), t10 * t14);
+    let t36 = -fma(-w[7], t35, fma(-w[9] * t10, t13, fma(w[6], t34, t9 * t12)));
     let t37 = -t35;
-    let t38 = s45 * t20 + s55 * t21;
-    let t39 = t31 + s55 * t22;
-    let t40 = s46 * t20 + s56 * t21;
-    let t41 = s46 * t21 + s56 * t22;
+    let t38 = fma(s55, t21, s45 * t20);
+    let t39 = fma(s55, t22, t31);
+    let t40 = fma(s56, t21, s46 * t20);
+    let t41 = fma(s56, t22, s46 * t21);
+    let t0_f = fma(-s45, t29, fma(-s45, t37, fma(-s44, t36, s44 * t38)));
     [
-        s14 * (s14 * t20 + s15 * t21) + s15 * (s14 * t21 + s15 * t22),
-        s14 * t23 + s15 * t24,
-        s14 * t25 + s15 * t26,
-        s14 * t32 - s14 * t29 - s15 * t30 + s15 * t33,
-        s14 * t38 - s14 * t36 - s15 * t37 + s15 * t39,
-        s14 * t40 + s15 * t41,
-        s24 * t23 + s25 * t24,
-        s24 * t25 + s25 * t26,
-        s24 * t32 - s24 * t29 - s25 * t30 + s25 * t33,
-        s24 * t38 - s24 * t36 - s25 * t37 + s25 * t39,
-        s24 * t40 + s25 * t41,
-        s34 * t25 + s35 * t26,
-        s34 * t32 - s34 * t29 - s35 * t30 + s35 * t33,
-        s34 * t38 - s34 * t36 - s35 * t37 + s35 * t39,
-        s34 * t40 + s35 * t41,
-        s44 * t32 - 2.0 * s44 * t29 - 2.0 * s45 * t30 + s45 * t33,
-        s44 * t38 - s44 * t36 - s45 * t37 - s45 * t29 - s55 * t30 + s45 * t39,
-        s44 * t40 - s46 * t29 - s56 * t30 + s45 * t41,
-        s45 * t38 - 2.0 * s45 * t36 - 2.0 * s55 * t37 + s55 * t39,
-        s45 * t40 - s46 * t36 - s56 * t37 + s55 * t41,
-        s46 * t40 + s56 * t41,
+        fma(s15, fma(s15, t22, s14 * t21), s14 * fma(s15, t21, s14 * t20)),
+        fma(s15, t24, s14 * t23),
+        fma(s15, t26, s14 * t25),
+        fma(s15, t33, fma(-s15, t30, fma(-s14, t29, s14 * t32))),
+        fma(s15, t39, fma(-s15, t37, fma(-s14, t36, s14 * t38))),
+        fma(s15, t41, s14 * t40),
+        fma(s25, t24, s24 * t23),
+        fma(s25, t26, s24 * t25),
+        fma(s25, t33, fma(-s25, t30, fma(-s24, t29, s24 * t32))),
+        fma(s25, t39, fma(-s25, t37, fma(-s24, t36, s24 * t38))),
+        fma(s25, t41, s24 * t40),
+        fma(s35, t26, s34 * t25),
+        fma(s35, t33, fma(-s35, t30, fma(-s34, t29, s34 * t32))),
+        fma(s35, t39, fma(-s35, t37, fma(-s34, t36, s34 * t38))),
+        fma(s35, t41, s34 * t40),
+        fma(s45, t33, fma(-2.0 * s45, t30, fma(-2.0 * s44, t29, s44 * t32))),
+        fma(s45, t39, fma(-s55, t30, t0_f)),
+        fma(s45, t41, fma(-s56, t30, fma(-s46, t29, s44 * t40))),
+        fma(s55, t39, fma(-2.0 * s55, t37, fma(-2.0 * s45, t36, s45 * t38))),
+        fma(s55, t41, fma(-s56, t37, fma(-s46, t36, s45 * t40))),
+        fma(s56, t41, s46 * t40),
     ]
 }
 #[inline(never)]
@@ -1968,21 +2039,21 @@ fn riccati_jacobian_x_col3(
         0.0,
         0.0,
         0.0,
-        -s14 * t1 - s15 * t2,
+        fma(-s15, t2, -s14 * t1),
         w[10],
         0.0,
         0.0,
         0.0,
-        -s24 * t1 - s25 * t2,
+        fma(-s25, t2, -s24 * t1),
         w[11],
         0.0,
         0.0,
-        -s34 * t1 - s35 * t2,
+        fma(-s35, t2, -s34 * t1),
         w[12],
         0.0,
-        -2.0 * s44 * t1 - 2.0 * s45 * t2,
-        -w[13] - w[14] - s45 * t1 - s55 * t2,
-        -s46 * t1 - s56 * t2,
+        fma(-2.0 * s45, t2, -2.0 * s44 * t1),
+        fma(-s55, t2, fma(-s45, t1, -w[13] - w[14])),
+        fma(-s56, t2, -s46 * t1),
         w[18],
         w[17],
         0.0,
@@ -2011,7 +2082,7 @@ fn riccati_jacobian_x_col4(
         w[12],
         w[12],
         0.0,
-        -2.0 * w[13] - 2.0 * w[14],
+        fma(-2.0, w[14], -2.0 * w[13]),
         -w[13] - w[14] - w[15] - w[16],
         w[17],
         w[18],
@@ -2061,31 +2132,43 @@ pub fn dynamics_jacobian(
     let dq2 = x[4];
     let t0 = q2.cos();
     let t1 = q2.sin();
-    let t2 = p.m2 + 2.0 * p.m3;
-    let t3 = p.a2 * p.a2 * (p.m2 + 4.0 * p.m3);
+    let t2 = fma(2.0, p.m3, p.m2);
+    let t3 = p.a2 * p.a2 * fma(4.0, p.m3, p.m2);
     let t4 = p.a1 * p.a2 * t0 * t2;
-    let t5 = p.i2zz + p.i3zz + 0.25 * t3 + 0.5 * t4;
+    let t5 = fma(0.5, t4, fma(0.25, t3, p.i2zz + p.i3zz));
     let t6 = dq2 * p.a1 * p.a2 * t1 * t2;
     let t7 = dq1 * p.a1 * p.a2 * t1 * t2;
-    let t8 = p.i1zz + p.i2zz + p.i3zz + 0.25 * t3 + t4
-        + 0.25 * p.a1 * p.a1 * (p.m1 + 4.0 * p.m2 + 4.0 * p.m3);
+    let t8 = fma(
+        0.25 * p.a1 * p.a1,
+        fma(4.0, p.m3, fma(4.0, p.m2, p.m1)),
+        fma(0.25, t3, p.i1zz + p.i2zz + p.i3zz) + t4,
+    );
     let t9 = 1.0 / t8;
     let t10 = t5 * t9;
-    let t11 = p.i2zz + p.i3zz + 0.25 * t3 - t8 * t10 * t10;
+    let t11 = fma(-t8 * t10, t10, fma(0.25, t3, p.i2zz + p.i3zz));
     let t12 = 1.0 / t11;
     let t13 = t12 * (-t10);
-    let t14 = u[0] + 0.5 * dq1 * dq2 * p.a1 * p.a2 * t1 * t2
-        - dq2 * (-0.5 * t6 - 0.5 * t7);
-    let t15 = u[1] - 0.5 * dq1 * dq1 * p.a1 * p.a2 * t1 * t2 - t10 * t14;
+    let t14 = fma(
+        -dq2,
+        fma(-0.5, t7, -0.5 * t6),
+        fma(0.5 * dq1 * dq2 * p.a1 * p.a2 * t1, t2, u[0]),
+    );
+    let t15 = fma(-t10, t14, fma(-0.5 * dq1 * dq1 * p.a1 * p.a2 * t1, t2, u[1]));
     let t16 = -p.a1 * p.a2 * t1 * t2;
     let t17 = -t16 / (t8 * t8);
-    let t18 = t5 * t17 - 0.5 * p.a1 * p.a2 * t1 * t2 * t9;
-    let t19 = 0.5 * dq1 * dq2 * p.a1 * p.a2 * t0 * t2
-        - dq2 * (-0.5 * dq2 * p.a1 * p.a2 * t0 * t2 - 0.5 * dq1 * p.a1 * p.a2 * t0 * t2);
-    let t20 = t15 * (-(-t10 * t10 * t16 - 2.0 * t8 * t10 * t18) / (t11 * t11))
-        + t12 * (-0.5 * dq1 * dq1 * p.a1 * p.a2 * t0 * t2 - t14 * t18 - t10 * t19);
+    let t18 = fma(-0.5 * p.a1 * p.a2 * t1 * t2, t9, t5 * t17);
+    let t19 = fma(
+        -dq2,
+        fma(-0.5 * dq1 * p.a1 * p.a2 * t0, t2, -0.5 * dq2 * p.a1 * p.a2 * t0 * t2),
+        0.5 * dq1 * dq2 * p.a1 * p.a2 * t0 * t2,
+    );
+    let t20 = fma(
+        t12,
+        fma(-t10, t19, fma(-t14, t18, -0.5 * dq1 * dq1 * p.a1 * p.a2 * t0 * t2)),
+        t15 * (-fma(-2.0 * t8 * t10, t18, -t10 * t10 * t16) / (t11 * t11)),
+    );
     let t21 = t6;
-    let t22 = t12 * (-t7 - t10 * t21);
+    let t22 = t12 * fma(-t10, t21, -t7);
     let t23 = t6 + t7;
     let t24 = t12 * (-t10 * t23);
     (
@@ -2095,10 +2178,10 @@ pub fn dynamics_jacobian(
             [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
             [
                 0.0,
-                t14 * t17 + t9 * t19 - (t12 * t15) * t18 - t10 * t20,
+                fma(-t10, t20, fma(-t12 * t15, t18, fma(t9, t19, t14 * t17))),
                 0.0,
-                t9 * t21 - t10 * t22,
-                t9 * t23 - t10 * t24,
+                fma(-t10, t22, t9 * t21),
+                fma(-t10, t24, t9 * t23),
                 0.0,
             ],
             [0.0, t20, 0.0, t22, t24, 0.0],
@@ -2108,7 +2191,7 @@ pub fn dynamics_jacobian(
             [0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0],
-            [t9 - t10 * t13, -t10 * t12, 0.0],
+            [fma(-t10, t13, t9), -t10 * t12, 0.0],
             [t13, t12, 0.0],
             [0.0, 0.0, 1.0 / p.m3],
         ],
@@ -2144,15 +2227,18 @@ fn control_jacobian_shared(
     _s: &[f64; RICCATI],
 ) -> [f64; 11] {
     let q2 = x[1];
-    let t0 = p.m2 + 2.0 * p.m3;
-    let t1 = p.a2 * p.a2 * (p.m2 + 4.0 * p.m3);
+    let t0 = fma(2.0, p.m3, p.m2);
+    let t1 = p.a2 * p.a2 * fma(4.0, p.m3, p.m2);
     let t2 = p.a1 * p.a2 * q2.cos() * t0;
-    let t3 = p.i2zz + p.i3zz + 0.25 * t1 + 0.5 * t2;
-    let t4 = p.i1zz + p.i2zz + p.i3zz + 0.25 * t1 + t2
-        + 0.25 * p.a1 * p.a1 * (p.m1 + 4.0 * p.m2 + 4.0 * p.m3);
+    let t3 = fma(0.5, t2, fma(0.25, t1, p.i2zz + p.i3zz));
+    let t4 = fma(
+        0.25 * p.a1 * p.a1,
+        fma(4.0, p.m3, fma(4.0, p.m2, p.m1)),
+        fma(0.25, t1, p.i1zz + p.i2zz + p.i3zz) + t2,
+    );
     let t5 = 1.0 / t4;
     let t6 = t3 * t5;
-    let t7 = p.i2zz + p.i3zz + 0.25 * t1 - t4 * t6 * t6;
+    let t7 = fma(-t4 * t6, t6, fma(0.25, t1, p.i2zz + p.i3zz));
     [
         t0,
         t3,
@@ -2178,8 +2264,8 @@ fn control_jacobian_col0(
     let s14 = s[3];
     let s15 = s[4];
     let s16 = s[5];
-    let t0 = w[6] * (s15 - s14 * w[4]);
-    [-w[8] * (s14 * w[3] - w[4] * t0), -w[9] * t0, -w[10] * (s16 * w[7])]
+    let t0 = w[6] * fma(-s14, w[4], s15);
+    [-w[8] * fma(-w[4], t0, s14 * w[3]), -w[9] * t0, -w[10] * (s16 * w[7])]
 }
 #[inline(never)]
 fn control_jacobian_col1(
@@ -2214,15 +2300,20 @@ fn control_jacobian_col1(
     let t4 = dq1 - x_ref[3];
     let t5 = dq2 - x_ref[4];
     let t6 = dq3 - x_ref[5];
-    let t7 = s14 * t1 + s24 * t2 + s34 * t3 + s44 * t4 + s45 * t5 + s46 * t6;
-    let t8 = s15 * t1 + s25 * t2 + s35 * t3 + s45 * t4 + s55 * t5 + s56 * t6 - w[4] * t7;
+    let t0_f = fma(s44, t4, fma(s34, t3, fma(s24, t2, s14 * t1)));
+    let t7 = fma(s46, t6, fma(s45, t5, t0_f));
+    let t1_f = fma(s45, t4, fma(s35, t3, fma(s25, t2, s15 * t1)));
+    let t8 = fma(-w[4], t7, fma(s56, t6, fma(s55, t5, t1_f)));
     let t9 = -p.a1 * p.a2 * t0 * w[0];
     let t10 = -t9 / (w[2] * w[2]);
-    let t11 = w[1] * t10 - 0.5 * p.a1 * p.a2 * t0 * w[0] * w[3];
-    let t12 = t8 * (-(-w[4] * w[4] * t9 - 2.0 * w[2] * w[4] * t11) / (w[5] * w[5]))
-        + w[6] * (s25 - s24 * w[4] - t7 * t11);
+    let t11 = fma(-0.5 * p.a1 * p.a2 * t0 * w[0], w[3], w[1] * t10);
+    let t12 = fma(
+        w[6],
+        fma(-t7, t11, fma(-s24, w[4], s25)),
+        t8 * (-fma(-2.0 * w[2] * w[4], t11, -w[4] * w[4] * t9) / (w[5] * w[5])),
+    );
     [
-        -w[8] * (s24 * w[3] + t7 * t10 - (w[6] * t8) * t11 - w[4] * t12),
+        -w[8] * fma(-w[4], t12, fma(-w[6] * t8, t11, fma(t7, t10, s24 * w[3]))),
         -w[9] * t12,
         -w[10] * (s26 * w[7]),
     ]
@@ -2238,8 +2329,8 @@ fn control_jacobian_col2(
     let s34 = s[12];
     let s35 = s[13];
     let s36 = s[14];
-    let t0 = w[6] * (s35 - s34 * w[4]);
-    [-w[8] * (s34 * w[3] - w[4] * t0), -w[9] * t0, -w[10] * (s36 * w[7])]
+    let t0 = w[6] * fma(-s34, w[4], s35);
+    [-w[8] * fma(-w[4], t0, s34 * w[3]), -w[9] * t0, -w[10] * (s36 * w[7])]
 }
 #[inline(never)]
 fn control_jacobian_col3(
@@ -2252,8 +2343,8 @@ fn control_jacobian_col3(
     let s44 = s[15];
     let s45 = s[16];
     let s46 = s[17];
-    let t0 = w[6] * (s45 - s44 * w[4]);
-    [-w[8] * (s44 * w[3] - w[4] * t0), -w[9] * t0, -w[10] * (s46 * w[7])]
+    let t0 = w[6] * fma(-s44, w[4], s45);
+    [-w[8] * fma(-w[4], t0, s44 * w[3]), -w[9] * t0, -w[10] * (s46 * w[7])]
 }
 #[inline(never)]
 fn control_jacobian_col4(
@@ -2266,8 +2357,8 @@ fn control_jacobian_col4(
     let s45 = s[16];
     let s55 = s[18];
     let s56 = s[19];
-    let t0 = w[6] * (s55 - s45 * w[4]);
-    [-w[8] * (s45 * w[3] - w[4] * t0), -w[9] * t0, -w[10] * (s56 * w[7])]
+    let t0 = w[6] * fma(-s45, w[4], s55);
+    [-w[8] * fma(-w[4], t0, s45 * w[3]), -w[9] * t0, -w[10] * (s56 * w[7])]
 }
 #[inline(never)]
 fn control_jacobian_col5(
@@ -2280,8 +2371,8 @@ fn control_jacobian_col5(
     let s46 = s[17];
     let s56 = s[19];
     let s66 = s[20];
-    let t0 = w[6] * (s56 - s46 * w[4]);
-    [-w[8] * (s46 * w[3] - w[4] * t0), -w[9] * t0, -w[10] * (s66 * w[7])]
+    let t0 = w[6] * fma(-s46, w[4], s56);
+    [-w[8] * fma(-w[4], t0, s46 * w[3]), -w[9] * t0, -w[10] * (s66 * w[7])]
 }
 /// Q and R of the parameters as full symmetric matrices (a full weight's upper triangle mirrored).
 pub fn weight_matrices(p: &Params) -> ([[f64; STATE]; STATE], [[f64; DOF]; DOF]) {
@@ -2333,4 +2424,13 @@ pub fn unpack(s: &[f64; RICCATI]) -> [[f64; STATE]; STATE] {
         [s[4], s[9], s[13], s[16], s[18], s[19]],
         [s[5], s[10], s[14], s[17], s[19], s[20]],
     ]
+}
+/// `a·b + c`: one fused multiply-add (`f64::mul_add`) where the target
+/// has FMA (`-C target-cpu=native` on current x86-64; every aarch64),
+/// else `a * b + c` with its two roundings.
+#[inline(always)]
+#[allow(dead_code)]
+fn fma(a: f64, b: f64, c: f64) -> f64 {
+    #[cfg(any(target_feature = "fma", target_arch = "aarch64"))] { a.mul_add(b, c) }
+    #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))] { a * b + c }
 }

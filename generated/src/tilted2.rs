@@ -102,36 +102,95 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let t1 = p.yaw2.sin();
     let t2 = q2.cos();
     let t3 = q2.sin();
-    let t4 = t2 + p.a2y * p.a2y - p.a2y * p.a2y * t2;
-    let t5 = p.a2y * p.a2z - p.a2y * p.a2z * t2;
-    let t6 = t4
-        * (p.c2z + p.o2x * p.a2y * t0 * t3 + p.o2x * p.a2z * p.a2z * t1
-            - p.o2x * p.a2z * p.a2z * t1 * t2 + p.o2x * t1 * t2 + p.o2z * p.a2y * p.a2z
-            - p.o2z * p.a2y * p.a2z * t2)
-        - t5
-            * (p.o2x * p.a2y * p.a2z * t1 - p.o2x * p.a2y * p.a2z * t1 * t2
-                - p.o2x * p.a2z * t0 * t3 + p.o2z * p.a2y * p.a2y
-                - p.o2z * p.a2y * p.a2y * t2 + p.o2z * t2);
-    let t7 = p.o2x * p.a2y * p.a2z * t0 * t2 - p.o2x * p.a2y * p.a2z * t0
-        + p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t3
-        - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t1 * t2 * t3
-        + p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t3
-        - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3 - p.a2z * p.c2z * t3;
-    let t8 = p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3
-        - p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t3 + p.o2x * p.a2y * t1 * t2 * t3
-        + p.o2x * p.a2y * p.a2y * t0 - p.o2x * p.a2y * p.a2y * t0 * t2
-        - p.o2x * p.a2y * p.a2y * t0 * t3 * t3
-        - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t3
-        + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 - p.o2x * p.a2z * p.a2z * t0 * t3 * t3
-        - p.o2x * t0 + p.o2x * t0 * t3 * t3;
-    let t9 = p.a2y * p.m2 * p.c2z * t6 + p.a2y * p.i2yy * t4 + p.a2z * p.i2zz * t5;
+    let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
+    let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
+    let t0_f = fma(
+        -p.o2x * p.a2z * p.a2z * t1,
+        t2,
+        fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
+    );
+    let t1_f = fma(
+        p.o2z * p.a2y,
+        p.a2y,
+        fma(
+            -p.o2x * p.a2z * t0,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z * t1, t2, p.o2x * p.a2y * p.a2z * t1),
+        ),
+    );
+    let t6 = fma(
+        -t5,
+        fma(p.o2z, t2, fma(-p.o2z * p.a2y * p.a2y, t2, t1_f)),
+        t4
+            * fma(
+                -p.o2z * p.a2y * p.a2z,
+                t2,
+                fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t0_f)),
+            ),
+    );
+    let t2_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z, t0, p.o2x * p.a2y * p.a2z * t0 * t2),
+        ),
+    );
+    let t3_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
+        ),
+    );
+    let t7 = fma(-p.a2z * p.c2z, t3, t3_f);
+    let t4_f = fma(
+        p.o2x * p.a2y * p.a2y,
+        t0,
+        fma(
+            p.o2x * p.a2y * t1 * t2,
+            t3,
+            fma(
+                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
+                t3,
+                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3,
+            ),
+        ),
+    );
+    let t5_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+        t3,
+        fma(
+            -p.o2x * p.a2y * p.a2y * t0 * t3,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2y * t0, t2, t4_f),
+        ),
+    );
+    let t6_f = fma(
+        -p.o2x,
+        t0,
+        fma(
+            -p.o2x * p.a2z * p.a2z * t0 * t3,
+            t3,
+            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1, t3, t5_f),
+        ),
+    );
+    let t8 = fma(p.o2x * t0 * t3, t3, t6_f);
+    let t9 = fma(p.a2z * p.i2zz, t5, fma(p.a2y * p.i2yy, t4, p.a2y * p.m2 * p.c2z * t6));
+    let t7_f = fma(
+        p.a2z * p.a2z * p.i2xx * t3,
+        t3,
+        fma(p.m2, fma(t8, t8, fma(t7, t7, t6 * t6)), fma(p.m1 * p.c1x, p.c1x, p.i1zz)),
+    );
     [
+        [fma(p.i2zz * t5, t5, fma(p.i2yy * t4, t4, t7_f)), t9],
         [
-            p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t6 * t6 + t7 * t7 + t8 * t8)
-                + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5,
             t9,
+            fma(p.a2y * p.a2y, fma(p.m2 * p.c2z, p.c2z, p.i2yy), p.a2z * p.a2z * p.i2zz),
         ],
-        [t9, p.a2z * p.a2z * p.i2zz + p.a2y * p.a2y * (p.i2yy + p.m2 * p.c2z * p.c2z)],
     ]
 }
 /// C(q, q̇) of eq. 1, derived from M by the Christoffel symbols of the first kind, C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ (Ṁ − 2C skew-symmetric, Property 2).
@@ -147,71 +206,190 @@ pub fn coriolis_matrix(
     let t1 = p.yaw2.sin();
     let t2 = q2.cos();
     let t3 = q2.sin();
-    let t4 = t2 + p.a2y * p.a2y - p.a2y * p.a2y * t2;
-    let t5 = p.a2y * p.a2z - p.a2y * p.a2z * t2;
-    let t6 = p.o2x * p.a2y * p.a2z * t1 - p.o2x * p.a2y * p.a2z * t1 * t2
-        - p.o2x * p.a2z * t0 * t3 + p.o2z * p.a2y * p.a2y - p.o2z * p.a2y * p.a2y * t2
-        + p.o2z * t2;
-    let t7 = p.c2z + p.o2x * p.a2y * t0 * t3 + p.o2x * p.a2z * p.a2z * t1
-        - p.o2x * p.a2z * p.a2z * t1 * t2 + p.o2x * t1 * t2 + p.o2z * p.a2y * p.a2z
-        - p.o2z * p.a2y * p.a2z * t2;
-    let t8 = p.a2y * p.a2y * t3 - t3;
-    let t9 = t7 * t8
-        + t4
-            * (p.o2x * p.a2y * t0 * t2 + p.o2x * p.a2z * p.a2z * t1 * t3
-                - p.o2x * t1 * t3 + p.o2z * p.a2y * p.a2z * t3) - p.a2y * p.a2z * t3 * t6
-        - t5
-            * (p.o2x * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t0 * t2
-                + p.o2z * p.a2y * p.a2y * t3 - p.o2z * t3);
+    let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
+    let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
+    let t0_f = fma(
+        p.o2z * p.a2y,
+        p.a2y,
+        fma(
+            -p.o2x * p.a2z * t0,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z * t1, t2, p.o2x * p.a2y * p.a2z * t1),
+        ),
+    );
+    let t6 = fma(p.o2z, t2, fma(-p.o2z * p.a2y * p.a2y, t2, t0_f));
+    let t1_f = fma(
+        -p.o2x * p.a2z * p.a2z * t1,
+        t2,
+        fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
+    );
+    let t7 = fma(
+        -p.o2z * p.a2y * p.a2z,
+        t2,
+        fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t1_f)),
+    );
+    let t8 = fma(p.a2y * p.a2y, t3, -t3);
+    let t9 = fma(
+        -t5,
+        fma(
+            -p.o2z,
+            t3,
+            fma(
+                p.o2z * p.a2y * p.a2y,
+                t3,
+                fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
+            ),
+        ),
+        fma(
+            -p.a2y * p.a2z * t3,
+            t6,
+            fma(
+                t4,
+                fma(
+                    p.o2z * p.a2y * p.a2z,
+                    t3,
+                    fma(
+                        -p.o2x * t1,
+                        t3,
+                        fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
+                    ),
+                ),
+                t7 * t8,
+            ),
+        ),
+    );
+    let t2_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z, t0, p.o2x * p.a2y * p.a2z * t0 * t2),
+        ),
+    );
+    let t3_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
+        ),
+    );
+    let t4_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t2,
+        fma(
+            -p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3,
+            t3,
+            fma(
+                -p.o2x * p.a2y * p.a2z * t0,
+                t3,
+                p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2,
+            ),
+        ),
+    );
+    let t5_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3,
+        t3,
+        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t4_f)),
+    );
+    let t6_f = fma(
+        p.o2x * p.a2y * p.a2y,
+        t0,
+        fma(
+            p.o2x * p.a2y * t1 * t2,
+            t3,
+            fma(
+                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
+                t3,
+                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3,
+            ),
+        ),
+    );
+    let t7_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+        t3,
+        fma(
+            -p.o2x * p.a2y * p.a2y * t0 * t3,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2y * t0, t2, t6_f),
+        ),
+    );
+    let t8_f = fma(
+        -p.o2x,
+        t0,
+        fma(
+            -p.o2x * p.a2z * p.a2z * t0 * t3,
+            t3,
+            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1, t3, t7_f),
+        ),
+    );
+    let t9_f = fma(
+        -p.o2x * p.a2y * t1 * t3,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2z * p.a2z * t1,
+            t2,
+            fma(
+                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
+                t2,
+                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3,
+            ),
+        ),
+    );
+    let t10_f = fma(
+        -2.0 * p.o2x * p.a2y * p.a2y * t0 * t2,
+        t3,
+        fma(p.o2x * p.a2y * p.a2y * t0, t3, fma(p.o2x * p.a2y * t1 * t2, t2, t9_f)),
+    );
+    let t11_f = fma(
+        p.o2x * p.a2y * p.a2y * p.a2y * t1,
+        t2,
+        fma(
+            -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+            t2,
+            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3, t3, t10_f),
+        ),
+    );
     let t10 = p.m2
-        * (2.0 * (t4 * t7 - t5 * t6) * t9
-            + 2.0
-                * (p.o2x * p.a2y * p.a2z * t0 * t2 - p.o2x * p.a2y * p.a2z * t0
-                    + p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3
-                    - p.o2x * p.a2z * t1 * t2 * t3
-                    + p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t3
-                    - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3 - p.a2z * p.c2z * t3)
-                * (p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2
-                    - p.o2x * p.a2y * p.a2z * t0 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2
-                    + p.o2x * p.a2z * t1 * t3 * t3 - p.o2x * p.a2z * t1 * t2 * t2
-                    - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3 * t3
-                    + p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t2
-                    - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 - p.a2z * p.c2z * t2)
-            + 2.0
-                * (p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3
-                    - p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t3
-                    + p.o2x * p.a2y * t1 * t2 * t3 + p.o2x * p.a2y * p.a2y * t0
-                    - p.o2x * p.a2y * p.a2y * t0 * t2
-                    - p.o2x * p.a2y * p.a2y * t0 * t3 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t3
-                    + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3
-                    - p.o2x * p.a2z * p.a2z * t0 * t3 * t3 - p.o2x * t0
-                    + p.o2x * t0 * t3 * t3)
-                * (p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3
-                    - p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t2
-                    + p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2
-                    - p.o2x * p.a2y * t1 * t3 * t3 + p.o2x * p.a2y * t1 * t2 * t2
-                    + p.o2x * p.a2y * p.a2y * t0 * t3
-                    - 2.0 * p.o2x * p.a2y * p.a2y * t0 * t2 * t3
-                    + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t2
-                    + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2
-                    - 2.0 * p.o2x * p.a2z * p.a2z * t0 * t2 * t3
-                    + 2.0 * p.o2x * t0 * t2 * t3));
+        * fma(
+            2.0 * fma(p.o2x * t0 * t3, t3, t8_f),
+            fma(
+                2.0 * p.o2x * t0 * t2,
+                t3,
+                fma(-2.0 * p.o2x * p.a2z * p.a2z * t0 * t2, t3, t11_f),
+            ),
+            fma(
+                2.0 * fma(-p.a2z * p.c2z, t3, t3_f),
+                fma(
+                    -p.a2z * p.c2z,
+                    t2,
+                    fma(
+                        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+                        t2,
+                        fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t5_f),
+                    ),
+                ),
+                2.0 * fma(-t5, t6, t4 * t7) * t9,
+            ),
+        );
     let t11 = p.a2z * p.a2z * p.i2xx * t2 * t3;
     let t12 = p.i2yy * t4 * t8;
     let t13 = p.a2y * p.a2z * p.i2zz * t3 * t5;
-    let t14 = 0.5 * t10 + t11 + t12 + t13;
+    let t14 = fma(0.5, t10, t11) + t12 + t13;
     [
         [
             dq2 * t14,
-            dq1 * t14
-                + dq2
-                    * (p.a2y * p.m2 * p.c2z * t9 + p.a2y * p.i2yy * t8
-                        + p.a2y * p.a2z * p.a2z * p.i2zz * t3),
+            fma(
+                dq2,
+                fma(
+                    p.a2y * p.a2z * p.a2z * p.i2zz,
+                    t3,
+                    fma(p.a2y * p.i2yy, t8, p.a2y * p.m2 * p.c2z * t9),
+                ),
+                dq1 * t14,
+            ),
         ],
         [dq1 * (-0.5 * t10 - t11 - t12 - t13), 0.0],
     ]
@@ -235,70 +413,192 @@ pub fn coriolis_times(
     let t1 = p.yaw2.sin();
     let t2 = q2.cos();
     let t3 = q2.sin();
-    let t4 = t2 + p.a2y * p.a2y - p.a2y * p.a2y * t2;
-    let t5 = p.a2y * p.a2z - p.a2y * p.a2z * t2;
-    let t6 = p.o2x * p.a2y * p.a2z * t1 - p.o2x * p.a2y * p.a2z * t1 * t2
-        - p.o2x * p.a2z * t0 * t3 + p.o2z * p.a2y * p.a2y - p.o2z * p.a2y * p.a2y * t2
-        + p.o2z * t2;
-    let t7 = p.c2z + p.o2x * p.a2y * t0 * t3 + p.o2x * p.a2z * p.a2z * t1
-        - p.o2x * p.a2z * p.a2z * t1 * t2 + p.o2x * t1 * t2 + p.o2z * p.a2y * p.a2z
-        - p.o2z * p.a2y * p.a2z * t2;
-    let t8 = p.a2y * p.a2y * t3 - t3;
-    let t9 = t7 * t8
-        + t4
-            * (p.o2x * p.a2y * t0 * t2 + p.o2x * p.a2z * p.a2z * t1 * t3
-                - p.o2x * t1 * t3 + p.o2z * p.a2y * p.a2z * t3) - p.a2y * p.a2z * t3 * t6
-        - t5
-            * (p.o2x * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t0 * t2
-                + p.o2z * p.a2y * p.a2y * t3 - p.o2z * t3);
+    let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
+    let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
+    let t0_f = fma(
+        p.o2z * p.a2y,
+        p.a2y,
+        fma(
+            -p.o2x * p.a2z * t0,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z * t1, t2, p.o2x * p.a2y * p.a2z * t1),
+        ),
+    );
+    let t6 = fma(p.o2z, t2, fma(-p.o2z * p.a2y * p.a2y, t2, t0_f));
+    let t1_f = fma(
+        -p.o2x * p.a2z * p.a2z * t1,
+        t2,
+        fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
+    );
+    let t7 = fma(
+        -p.o2z * p.a2y * p.a2z,
+        t2,
+        fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t1_f)),
+    );
+    let t8 = fma(p.a2y * p.a2y, t3, -t3);
+    let t9 = fma(
+        -t5,
+        fma(
+            -p.o2z,
+            t3,
+            fma(
+                p.o2z * p.a2y * p.a2y,
+                t3,
+                fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
+            ),
+        ),
+        fma(
+            -p.a2y * p.a2z * t3,
+            t6,
+            fma(
+                t4,
+                fma(
+                    p.o2z * p.a2y * p.a2z,
+                    t3,
+                    fma(
+                        -p.o2x * t1,
+                        t3,
+                        fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
+                    ),
+                ),
+                t7 * t8,
+            ),
+        ),
+    );
+    let t2_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z, t0, p.o2x * p.a2y * p.a2z * t0 * t2),
+        ),
+    );
+    let t3_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
+        ),
+    );
+    let t4_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t2,
+        fma(
+            -p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3,
+            t3,
+            fma(
+                -p.o2x * p.a2y * p.a2z * t0,
+                t3,
+                p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2,
+            ),
+        ),
+    );
+    let t5_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3,
+        t3,
+        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t4_f)),
+    );
+    let t6_f = fma(
+        p.o2x * p.a2y * p.a2y,
+        t0,
+        fma(
+            p.o2x * p.a2y * t1 * t2,
+            t3,
+            fma(
+                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
+                t3,
+                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3,
+            ),
+        ),
+    );
+    let t7_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+        t3,
+        fma(
+            -p.o2x * p.a2y * p.a2y * t0 * t3,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2y * t0, t2, t6_f),
+        ),
+    );
+    let t8_f = fma(
+        -p.o2x,
+        t0,
+        fma(
+            -p.o2x * p.a2z * p.a2z * t0 * t3,
+            t3,
+            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1, t3, t7_f),
+        ),
+    );
+    let t9_f = fma(
+        -p.o2x * p.a2y * t1 * t3,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2z * p.a2z * t1,
+            t2,
+            fma(
+                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
+                t2,
+                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3,
+            ),
+        ),
+    );
+    let t10_f = fma(
+        -2.0 * p.o2x * p.a2y * p.a2y * t0 * t2,
+        t3,
+        fma(p.o2x * p.a2y * p.a2y * t0, t3, fma(p.o2x * p.a2y * t1 * t2, t2, t9_f)),
+    );
+    let t11_f = fma(
+        p.o2x * p.a2y * p.a2y * p.a2y * t1,
+        t2,
+        fma(
+            -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+            t2,
+            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3, t3, t10_f),
+        ),
+    );
     let t10 = p.m2
-        * (2.0 * (t4 * t7 - t5 * t6) * t9
-            + 2.0
-                * (p.o2x * p.a2y * p.a2z * t0 * t2 - p.o2x * p.a2y * p.a2z * t0
-                    + p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3
-                    - p.o2x * p.a2z * t1 * t2 * t3
-                    + p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t3
-                    - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3 - p.a2z * p.c2z * t3)
-                * (p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2
-                    - p.o2x * p.a2y * p.a2z * t0 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2
-                    + p.o2x * p.a2z * t1 * t3 * t3 - p.o2x * p.a2z * t1 * t2 * t2
-                    - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3 * t3
-                    + p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t2
-                    - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 - p.a2z * p.c2z * t2)
-            + 2.0
-                * (p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3
-                    - p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t3
-                    + p.o2x * p.a2y * t1 * t2 * t3 + p.o2x * p.a2y * p.a2y * t0
-                    - p.o2x * p.a2y * p.a2y * t0 * t2
-                    - p.o2x * p.a2y * p.a2y * t0 * t3 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t3
-                    + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3
-                    - p.o2x * p.a2z * p.a2z * t0 * t3 * t3 - p.o2x * t0
-                    + p.o2x * t0 * t3 * t3)
-                * (p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3
-                    - p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t2
-                    + p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2
-                    - p.o2x * p.a2y * t1 * t3 * t3 + p.o2x * p.a2y * t1 * t2 * t2
-                    + p.o2x * p.a2y * p.a2y * t0 * t3
-                    - 2.0 * p.o2x * p.a2y * p.a2y * t0 * t2 * t3
-                    + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t2
-                    + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2
-                    - 2.0 * p.o2x * p.a2z * p.a2z * t0 * t2 * t3
-                    + 2.0 * p.o2x * t0 * t2 * t3));
+        * fma(
+            2.0 * fma(p.o2x * t0 * t3, t3, t8_f),
+            fma(
+                2.0 * p.o2x * t0 * t2,
+                t3,
+                fma(-2.0 * p.o2x * p.a2z * p.a2z * t0 * t2, t3, t11_f),
+            ),
+            fma(
+                2.0 * fma(-p.a2z * p.c2z, t3, t3_f),
+                fma(
+                    -p.a2z * p.c2z,
+                    t2,
+                    fma(
+                        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+                        t2,
+                        fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t5_f),
+                    ),
+                ),
+                2.0 * fma(-t5, t6, t4 * t7) * t9,
+            ),
+        );
     let t11 = p.a2z * p.a2z * p.i2xx * t2 * t3;
     let t12 = p.i2yy * t4 * t8;
     let t13 = p.a2y * p.a2z * p.i2zz * t3 * t5;
-    let t14 = 0.5 * t10 + t11 + t12 + t13;
+    let t14 = fma(0.5, t10, t11) + t12 + t13;
     [
-        dq2 * t14 * v[0]
-            + (dq1 * t14
-                + dq2
-                    * (p.a2y * p.m2 * p.c2z * t9 + p.a2y * p.i2yy * t8
-                        + p.a2y * p.a2z * p.a2z * p.i2zz * t3)) * v[1],
+        fma(
+            fma(
+                dq2,
+                fma(
+                    p.a2y * p.a2z * p.a2z * p.i2zz,
+                    t3,
+                    fma(p.a2y * p.i2yy, t8, p.a2y * p.m2 * p.c2z * t9),
+                ),
+                dq1 * t14,
+            ),
+            v[1],
+            dq2 * t14 * v[0],
+        ),
         dq1 * (-0.5 * t10 - t11 - t12 - t13) * v[0],
     ]
 }
@@ -309,36 +609,96 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
     let t1 = p.yaw2.sin();
     let t2 = q2.cos();
     let t3 = q2.sin();
-    let t4 = t2 + p.a2y * p.a2y - p.a2y * p.a2y * t2;
-    let t5 = p.a2y * p.a2z - p.a2y * p.a2z * t2;
-    let t6 = t4
-        * (p.c2z + p.o2x * p.a2y * t0 * t3 + p.o2x * p.a2z * p.a2z * t1
-            - p.o2x * p.a2z * p.a2z * t1 * t2 + p.o2x * t1 * t2 + p.o2z * p.a2y * p.a2z
-            - p.o2z * p.a2y * p.a2z * t2)
-        - t5
-            * (p.o2x * p.a2y * p.a2z * t1 - p.o2x * p.a2y * p.a2z * t1 * t2
-                - p.o2x * p.a2z * t0 * t3 + p.o2z * p.a2y * p.a2y
-                - p.o2z * p.a2y * p.a2y * t2 + p.o2z * t2);
-    let t7 = p.o2x * p.a2y * p.a2z * t0 * t2 - p.o2x * p.a2y * p.a2z * t0
-        + p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t3
-        - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t1 * t2 * t3
-        + p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t3
-        - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3 - p.a2z * p.c2z * t3;
-    let t8 = p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3
-        - p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t3 + p.o2x * p.a2y * t1 * t2 * t3
-        + p.o2x * p.a2y * p.a2y * t0 - p.o2x * p.a2y * p.a2y * t0 * t2
-        - p.o2x * p.a2y * p.a2y * t0 * t3 * t3
-        - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t3
-        + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 - p.o2x * p.a2z * p.a2z * t0 * t3 * t3
-        - p.o2x * t0 + p.o2x * t0 * t3 * t3;
-    let t9 = p.a2y * p.m2 * p.c2z * t6 + p.a2y * p.i2yy * t4 + p.a2z * p.i2zz * t5;
+    let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
+    let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
+    let t0_f = fma(
+        -p.o2x * p.a2z * p.a2z * t1,
+        t2,
+        fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
+    );
+    let t1_f = fma(
+        p.o2z * p.a2y,
+        p.a2y,
+        fma(
+            -p.o2x * p.a2z * t0,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z * t1, t2, p.o2x * p.a2y * p.a2z * t1),
+        ),
+    );
+    let t6 = fma(
+        -t5,
+        fma(p.o2z, t2, fma(-p.o2z * p.a2y * p.a2y, t2, t1_f)),
+        t4
+            * fma(
+                -p.o2z * p.a2y * p.a2z,
+                t2,
+                fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t0_f)),
+            ),
+    );
+    let t2_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z, t0, p.o2x * p.a2y * p.a2z * t0 * t2),
+        ),
+    );
+    let t3_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
+        ),
+    );
+    let t7 = fma(-p.a2z * p.c2z, t3, t3_f);
+    let t4_f = fma(
+        p.o2x * p.a2y * p.a2y,
+        t0,
+        fma(
+            p.o2x * p.a2y * t1 * t2,
+            t3,
+            fma(
+                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
+                t3,
+                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3,
+            ),
+        ),
+    );
+    let t5_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+        t3,
+        fma(
+            -p.o2x * p.a2y * p.a2y * t0 * t3,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2y * t0, t2, t4_f),
+        ),
+    );
+    let t6_f = fma(
+        -p.o2x,
+        t0,
+        fma(
+            -p.o2x * p.a2z * p.a2z * t0 * t3,
+            t3,
+            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1, t3, t5_f),
+        ),
+    );
+    let t8 = fma(p.o2x * t0 * t3, t3, t6_f);
+    let t9 = fma(p.a2z * p.i2zz, t5, fma(p.a2y * p.i2yy, t4, p.a2y * p.m2 * p.c2z * t6));
+    let t7_f = fma(
+        p.a2z * p.a2z * p.i2xx * t3,
+        t3,
+        fma(p.m2, fma(t8, t8, fma(t7, t7, t6 * t6)), fma(p.m1 * p.c1x, p.c1x, p.i1zz)),
+    );
     [
-        (p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t6 * t6 + t7 * t7 + t8 * t8)
-            + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5)
-            * v[0] + t9 * v[1],
-        t9 * v[0]
-            + (p.a2z * p.a2z * p.i2zz + p.a2y * p.a2y * (p.i2yy + p.m2 * p.c2z * p.c2z))
-                * v[1],
+        fma(t9, v[1], fma(p.i2zz * t5, t5, fma(p.i2yy * t4, t4, t7_f)) * v[0]),
+        fma(
+            fma(p.a2y * p.a2y, fma(p.m2 * p.c2z, p.c2z, p.i2yy), p.a2z * p.a2z * p.i2zz),
+            v[1],
+            t9 * v[0],
+        ),
     ]
 }
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
@@ -353,87 +713,218 @@ pub fn state_matrices(
     let t1 = p.yaw2.sin();
     let t2 = q2.cos();
     let t3 = q2.sin();
-    let t4 = t2 + p.a2y * p.a2y - p.a2y * p.a2y * t2;
-    let t5 = p.a2y * p.a2z - p.a2y * p.a2z * t2;
-    let t6 = p.o2x * p.a2y * p.a2z * t1 - p.o2x * p.a2y * p.a2z * t1 * t2
-        - p.o2x * p.a2z * t0 * t3 + p.o2z * p.a2y * p.a2y - p.o2z * p.a2y * p.a2y * t2
-        + p.o2z * t2;
-    let t7 = p.c2z + p.o2x * p.a2y * t0 * t3 + p.o2x * p.a2z * p.a2z * t1
-        - p.o2x * p.a2z * p.a2z * t1 * t2 + p.o2x * t1 * t2 + p.o2z * p.a2y * p.a2z
-        - p.o2z * p.a2y * p.a2z * t2;
-    let t8 = t4 * t7 - t5 * t6;
-    let t9 = p.o2x * p.a2y * p.a2z * t0 * t2 - p.o2x * p.a2y * p.a2z * t0
-        + p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t3
-        - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t1 * t2 * t3
-        + p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t3
-        - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3 - p.a2z * p.c2z * t3;
-    let t10 = p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3
-        - p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t3 + p.o2x * p.a2y * t1 * t2 * t3
-        + p.o2x * p.a2y * p.a2y * t0 - p.o2x * p.a2y * p.a2y * t0 * t2
-        - p.o2x * p.a2y * p.a2y * t0 * t3 * t3
-        - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t3
-        + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 - p.o2x * p.a2z * p.a2z * t0 * t3 * t3
-        - p.o2x * t0 + p.o2x * t0 * t3 * t3;
-    let t11 = p.a2y * p.a2y * t3 - t3;
-    let t12 = t7 * t11
-        + t4
-            * (p.o2x * p.a2y * t0 * t2 + p.o2x * p.a2z * p.a2z * t1 * t3
-                - p.o2x * t1 * t3 + p.o2z * p.a2y * p.a2z * t3) - p.a2y * p.a2z * t3 * t6
-        - t5
-            * (p.o2x * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t0 * t2
-                + p.o2z * p.a2y * p.a2y * t3 - p.o2z * t3);
+    let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
+    let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
+    let t0_f = fma(
+        p.o2z * p.a2y,
+        p.a2y,
+        fma(
+            -p.o2x * p.a2z * t0,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z * t1, t2, p.o2x * p.a2y * p.a2z * t1),
+        ),
+    );
+    let t6 = fma(p.o2z, t2, fma(-p.o2z * p.a2y * p.a2y, t2, t0_f));
+    let t1_f = fma(
+        -p.o2x * p.a2z * p.a2z * t1,
+        t2,
+        fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
+    );
+    let t7 = fma(
+        -p.o2z * p.a2y * p.a2z,
+        t2,
+        fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t1_f)),
+    );
+    let t8 = fma(-t5, t6, t4 * t7);
+    let t2_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z, t0, p.o2x * p.a2y * p.a2z * t0 * t2),
+        ),
+    );
+    let t3_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
+        ),
+    );
+    let t9 = fma(-p.a2z * p.c2z, t3, t3_f);
+    let t4_f = fma(
+        p.o2x * p.a2y * p.a2y,
+        t0,
+        fma(
+            p.o2x * p.a2y * t1 * t2,
+            t3,
+            fma(
+                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
+                t3,
+                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3,
+            ),
+        ),
+    );
+    let t5_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+        t3,
+        fma(
+            -p.o2x * p.a2y * p.a2y * t0 * t3,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2y * t0, t2, t4_f),
+        ),
+    );
+    let t6_f = fma(
+        -p.o2x,
+        t0,
+        fma(
+            -p.o2x * p.a2z * p.a2z * t0 * t3,
+            t3,
+            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1, t3, t5_f),
+        ),
+    );
+    let t10 = fma(p.o2x * t0 * t3, t3, t6_f);
+    let t11 = fma(p.a2y * p.a2y, t3, -t3);
+    let t12 = fma(
+        -t5,
+        fma(
+            -p.o2z,
+            t3,
+            fma(
+                p.o2z * p.a2y * p.a2y,
+                t3,
+                fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
+            ),
+        ),
+        fma(
+            -p.a2y * p.a2z * t3,
+            t6,
+            fma(
+                t4,
+                fma(
+                    p.o2z * p.a2y * p.a2z,
+                    t3,
+                    fma(
+                        -p.o2x * t1,
+                        t3,
+                        fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
+                    ),
+                ),
+                t7 * t11,
+            ),
+        ),
+    );
+    let t7_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t2,
+        fma(
+            -p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3,
+            t3,
+            fma(
+                -p.o2x * p.a2y * p.a2z * t0,
+                t3,
+                p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2,
+            ),
+        ),
+    );
+    let t8_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3,
+        t3,
+        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t7_f)),
+    );
+    let t9_f = fma(
+        -p.o2x * p.a2y * t1 * t3,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2z * p.a2z * t1,
+            t2,
+            fma(
+                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
+                t2,
+                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3,
+            ),
+        ),
+    );
+    let t10_f = fma(
+        -2.0 * p.o2x * p.a2y * p.a2y * t0 * t2,
+        t3,
+        fma(p.o2x * p.a2y * p.a2y * t0, t3, fma(p.o2x * p.a2y * t1 * t2, t2, t9_f)),
+    );
+    let t11_f = fma(
+        p.o2x * p.a2y * p.a2y * p.a2y * t1,
+        t2,
+        fma(
+            -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+            t2,
+            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3, t3, t10_f),
+        ),
+    );
     let t13 = p.m2
-        * (2.0 * t8 * t12
-            + 2.0 * t9
-                * (p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2
-                    - p.o2x * p.a2y * p.a2z * t0 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2
-                    + p.o2x * p.a2z * t1 * t3 * t3 - p.o2x * p.a2z * t1 * t2 * t2
-                    - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3 * t3
-                    + p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t2
-                    - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 - p.a2z * p.c2z * t2)
-            + 2.0 * t10
-                * (p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3
-                    - p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t2
-                    + p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2
-                    - p.o2x * p.a2y * t1 * t3 * t3 + p.o2x * p.a2y * t1 * t2 * t2
-                    + p.o2x * p.a2y * p.a2y * t0 * t3
-                    - 2.0 * p.o2x * p.a2y * p.a2y * t0 * t2 * t3
-                    + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t2
-                    + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2
-                    - 2.0 * p.o2x * p.a2z * p.a2z * t0 * t2 * t3
-                    + 2.0 * p.o2x * t0 * t2 * t3));
+        * fma(
+            2.0 * t10,
+            fma(
+                2.0 * p.o2x * t0 * t2,
+                t3,
+                fma(-2.0 * p.o2x * p.a2z * p.a2z * t0 * t2, t3, t11_f),
+            ),
+            fma(
+                2.0 * t9,
+                fma(
+                    -p.a2z * p.c2z,
+                    t2,
+                    fma(
+                        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+                        t2,
+                        fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t8_f),
+                    ),
+                ),
+                2.0 * t8 * t12,
+            ),
+        );
     let t14 = p.a2z * p.a2z * p.i2xx * t2 * t3;
     let t15 = p.i2yy * t4 * t11;
     let t16 = p.a2y * p.a2z * p.i2zz * t3 * t5;
-    let t17 = 0.5 * t13 + t14 + t15 + t16;
-    let t18 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t8 * t8 + t9 * t9 + t10 * t10)
-        + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5;
+    let t17 = fma(0.5, t13, t14) + t15 + t16;
+    let t12_f = fma(
+        p.a2z * p.a2z * p.i2xx * t3,
+        t3,
+        fma(p.m2, fma(t10, t10, fma(t9, t9, t8 * t8)), fma(p.m1 * p.c1x, p.c1x, p.i1zz)),
+    );
+    let t18 = fma(p.i2zz * t5, t5, fma(p.i2yy * t4, t4, t12_f));
     let t19 = 1.0 / t18;
-    let t20 = (p.a2y * p.m2 * p.c2z * t8 + p.a2y * p.i2yy * t4 + p.a2z * p.i2zz * t5)
+    let t20 = fma(p.a2z * p.i2zz, t5, fma(p.a2y * p.i2yy, t4, p.a2y * p.m2 * p.c2z * t8))
         * t19;
     let t21 = 1.0
-        / (p.a2z * p.a2z * p.i2zz + p.a2y * p.a2y * (p.i2yy + p.m2 * p.c2z * p.c2z)
-            - t18 * t20 * t20);
+        / fma(
+            -t18 * t20,
+            t20,
+            fma(p.a2y * p.a2y, fma(p.m2 * p.c2z, p.c2z, p.i2yy), p.a2z * p.a2z * p.i2zz),
+        );
     let t22 = -t20;
     let t23 = t21 * t22;
     let t24 = dq2 * t17;
-    let t25 = t21 * (dq1 * (-0.5 * t13 - t14 - t15 - t16) - t20 * t24);
-    let t26 = dq1 * t17
-        + dq2
-            * (p.a2y * p.m2 * p.c2z * t12 + p.a2y * p.i2yy * t11
-                + p.a2y * p.a2z * p.a2z * p.i2zz * t3);
+    let t25 = t21 * fma(-t20, t24, dq1 * (-0.5 * t13 - t14 - t15 - t16));
+    let t26 = fma(
+        dq2,
+        fma(
+            p.a2y * p.a2z * p.a2z * p.i2zz,
+            t3,
+            fma(p.a2y * p.i2yy, t11, p.a2y * p.m2 * p.c2z * t12),
+        ),
+        dq1 * t17,
+    );
     let t27 = t21 * (-t20 * t26);
     (
         [
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
-            [0.0, 0.0, -(t19 * t24 - t20 * t25), -(t19 * t26 - t20 * t27)],
+            [0.0, 0.0, -fma(-t20, t25, t19 * t24), -fma(-t20, t27, t19 * t26)],
             [0.0, 0.0, -t25, -t27],
         ],
-        [[0.0, 0.0], [0.0, 0.0], [t19 + t21 * t22 * t22, t23], [t23, t21]],
+        [[0.0, 0.0], [0.0, 0.0], [fma(t21 * t22, t22, t19), t23], [t23, t21]],
     )
 }
 /// The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7.
@@ -445,79 +936,219 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t1 = p.yaw2.sin();
     let t2 = q2.cos();
     let t3 = q2.sin();
-    let t4 = t2 + p.a2y * p.a2y - p.a2y * p.a2y * t2;
-    let t5 = p.a2y * p.a2z - p.a2y * p.a2z * t2;
-    let t6 = p.o2x * p.a2y * p.a2z * t1 - p.o2x * p.a2y * p.a2z * t1 * t2
-        - p.o2x * p.a2z * t0 * t3 + p.o2z * p.a2y * p.a2y - p.o2z * p.a2y * p.a2y * t2
-        + p.o2z * t2;
-    let t7 = p.c2z + p.o2x * p.a2y * t0 * t3 + p.o2x * p.a2z * p.a2z * t1
-        - p.o2x * p.a2z * p.a2z * t1 * t2 + p.o2x * t1 * t2 + p.o2z * p.a2y * p.a2z
-        - p.o2z * p.a2y * p.a2z * t2;
-    let t8 = t4 * t7 - t5 * t6;
-    let t9 = p.o2x * p.a2y * p.a2z * t0 * t2 - p.o2x * p.a2y * p.a2z * t0
-        + p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t3
-        - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t1 * t2 * t3
-        + p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t3
-        - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3 - p.a2z * p.c2z * t3;
-    let t10 = p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3
-        - p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t3 + p.o2x * p.a2y * t1 * t2 * t3
-        + p.o2x * p.a2y * p.a2y * t0 - p.o2x * p.a2y * p.a2y * t0 * t2
-        - p.o2x * p.a2y * p.a2y * t0 * t3 * t3
-        - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t3
-        + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 - p.o2x * p.a2z * p.a2z * t0 * t3 * t3
-        - p.o2x * t0 + p.o2x * t0 * t3 * t3;
-    let t11 = p.a2y * p.a2y * t3 - t3;
-    let t12 = t7 * t11
-        + t4
-            * (p.o2x * p.a2y * t0 * t2 + p.o2x * p.a2z * p.a2z * t1 * t3
-                - p.o2x * t1 * t3 + p.o2z * p.a2y * p.a2z * t3) - p.a2y * p.a2z * t3 * t6
-        - t5
-            * (p.o2x * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t0 * t2
-                + p.o2z * p.a2y * p.a2y * t3 - p.o2z * t3);
+    let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
+    let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
+    let t0_f = fma(
+        p.o2z * p.a2y,
+        p.a2y,
+        fma(
+            -p.o2x * p.a2z * t0,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z * t1, t2, p.o2x * p.a2y * p.a2z * t1),
+        ),
+    );
+    let t6 = fma(p.o2z, t2, fma(-p.o2z * p.a2y * p.a2y, t2, t0_f));
+    let t1_f = fma(
+        -p.o2x * p.a2z * p.a2z * t1,
+        t2,
+        fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
+    );
+    let t7 = fma(
+        -p.o2z * p.a2y * p.a2z,
+        t2,
+        fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t1_f)),
+    );
+    let t8 = fma(-t5, t6, t4 * t7);
+    let t2_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z, t0, p.o2x * p.a2y * p.a2z * t0 * t2),
+        ),
+    );
+    let t3_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
+        ),
+    );
+    let t9 = fma(-p.a2z * p.c2z, t3, t3_f);
+    let t4_f = fma(
+        p.o2x * p.a2y * p.a2y,
+        t0,
+        fma(
+            p.o2x * p.a2y * t1 * t2,
+            t3,
+            fma(
+                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
+                t3,
+                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3,
+            ),
+        ),
+    );
+    let t5_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+        t3,
+        fma(
+            -p.o2x * p.a2y * p.a2y * t0 * t3,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2y * t0, t2, t4_f),
+        ),
+    );
+    let t6_f = fma(
+        -p.o2x,
+        t0,
+        fma(
+            -p.o2x * p.a2z * p.a2z * t0 * t3,
+            t3,
+            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1, t3, t5_f),
+        ),
+    );
+    let t10 = fma(p.o2x * t0 * t3, t3, t6_f);
+    let t11 = fma(p.a2y * p.a2y, t3, -t3);
+    let t12 = fma(
+        -t5,
+        fma(
+            -p.o2z,
+            t3,
+            fma(
+                p.o2z * p.a2y * p.a2y,
+                t3,
+                fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
+            ),
+        ),
+        fma(
+            -p.a2y * p.a2z * t3,
+            t6,
+            fma(
+                t4,
+                fma(
+                    p.o2z * p.a2y * p.a2z,
+                    t3,
+                    fma(
+                        -p.o2x * t1,
+                        t3,
+                        fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
+                    ),
+                ),
+                t7 * t11,
+            ),
+        ),
+    );
+    let t7_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t2,
+        fma(
+            -p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3,
+            t3,
+            fma(
+                -p.o2x * p.a2y * p.a2z * t0,
+                t3,
+                p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2,
+            ),
+        ),
+    );
+    let t8_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3,
+        t3,
+        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t7_f)),
+    );
+    let t9_f = fma(
+        -p.o2x * p.a2y * t1 * t3,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2z * p.a2z * t1,
+            t2,
+            fma(
+                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
+                t2,
+                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3,
+            ),
+        ),
+    );
+    let t10_f = fma(
+        -2.0 * p.o2x * p.a2y * p.a2y * t0 * t2,
+        t3,
+        fma(p.o2x * p.a2y * p.a2y * t0, t3, fma(p.o2x * p.a2y * t1 * t2, t2, t9_f)),
+    );
+    let t11_f = fma(
+        p.o2x * p.a2y * p.a2y * p.a2y * t1,
+        t2,
+        fma(
+            -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+            t2,
+            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3, t3, t10_f),
+        ),
+    );
     let t13 = p.m2
-        * (2.0 * t8 * t12
-            + 2.0 * t9
-                * (p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2
-                    - p.o2x * p.a2y * p.a2z * t0 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2
-                    + p.o2x * p.a2z * t1 * t3 * t3 - p.o2x * p.a2z * t1 * t2 * t2
-                    - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3 * t3
-                    + p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t2
-                    - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 - p.a2z * p.c2z * t2)
-            + 2.0 * t10
-                * (p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3
-                    - p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t2
-                    + p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2
-                    - p.o2x * p.a2y * t1 * t3 * t3 + p.o2x * p.a2y * t1 * t2 * t2
-                    + p.o2x * p.a2y * p.a2y * t0 * t3
-                    - 2.0 * p.o2x * p.a2y * p.a2y * t0 * t2 * t3
-                    + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t2
-                    + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2
-                    - 2.0 * p.o2x * p.a2z * p.a2z * t0 * t2 * t3
-                    + 2.0 * p.o2x * t0 * t2 * t3));
+        * fma(
+            2.0 * t10,
+            fma(
+                2.0 * p.o2x * t0 * t2,
+                t3,
+                fma(-2.0 * p.o2x * p.a2z * p.a2z * t0 * t2, t3, t11_f),
+            ),
+            fma(
+                2.0 * t9,
+                fma(
+                    -p.a2z * p.c2z,
+                    t2,
+                    fma(
+                        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+                        t2,
+                        fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t8_f),
+                    ),
+                ),
+                2.0 * t8 * t12,
+            ),
+        );
     let t14 = p.a2z * p.a2z * p.i2xx * t2 * t3;
     let t15 = p.i2yy * t4 * t11;
     let t16 = p.a2y * p.a2z * p.i2zz * t3 * t5;
-    let t17 = 0.5 * t13 + t14 + t15 + t16;
-    let t18 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t8 * t8 + t9 * t9 + t10 * t10)
-        + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5;
+    let t17 = fma(0.5, t13, t14) + t15 + t16;
+    let t12_f = fma(
+        p.a2z * p.a2z * p.i2xx * t3,
+        t3,
+        fma(p.m2, fma(t10, t10, fma(t9, t9, t8 * t8)), fma(p.m1 * p.c1x, p.c1x, p.i1zz)),
+    );
+    let t18 = fma(p.i2zz * t5, t5, fma(p.i2yy * t4, t4, t12_f));
     let t19 = 1.0 / t18;
-    let t20 = (p.a2y * p.m2 * p.c2z * t8 + p.a2y * p.i2yy * t4 + p.a2z * p.i2zz * t5)
+    let t20 = fma(p.a2z * p.i2zz, t5, fma(p.a2y * p.i2yy, t4, p.a2y * p.m2 * p.c2z * t8))
         * t19;
-    let t21 = u[0] - dq1 * dq2 * t17
-        - dq2
-            * (dq1 * t17
-                + dq2
-                    * (p.a2y * p.m2 * p.c2z * t12 + p.a2y * p.i2yy * t11
-                        + p.a2y * p.a2z * p.a2z * p.i2zz * t3));
+    let t21 = fma(
+        -dq2,
+        fma(
+            dq2,
+            fma(
+                p.a2y * p.a2z * p.a2z * p.i2zz,
+                t3,
+                fma(p.a2y * p.i2yy, t11, p.a2y * p.m2 * p.c2z * t12),
+            ),
+            dq1 * t17,
+        ),
+        fma(-dq1 * dq2, t17, u[0]),
+    );
     let t22 = (1.0
-        / (p.a2z * p.a2z * p.i2zz + p.a2y * p.a2y * (p.i2yy + p.m2 * p.c2z * p.c2z)
-            - t18 * t20 * t20))
-        * (u[1] - p.g * p.a2y * p.a2z * p.m2 * p.c2z * t3
-            - dq1 * dq1 * (-0.5 * t13 - t14 - t15 - t16) - t20 * t21);
-    [dq1, dq2, t19 * t21 - t20 * t22, t22]
+        / fma(
+            -t18 * t20,
+            t20,
+            fma(p.a2y * p.a2y, fma(p.m2 * p.c2z, p.c2z, p.i2yy), p.a2z * p.a2z * p.i2zz),
+        ))
+        * fma(
+            -t20,
+            t21,
+            fma(
+                -dq1 * dq1,
+                -0.5 * t13 - t14 - t15 - t16,
+                fma(-p.g * p.a2y * p.a2z * p.m2 * p.c2z, t3, u[1]),
+            ),
+        );
+    [dq1, dq2, fma(-t20, t22, t19 * t21), t22]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
 ///
@@ -540,98 +1171,239 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t1 = p.yaw2.sin();
     let t2 = q2.cos();
     let t3 = q2.sin();
-    let t4 = t2 + p.a2y * p.a2y - p.a2y * p.a2y * t2;
-    let t5 = p.a2y * p.a2z - p.a2y * p.a2z * t2;
-    let t6 = p.o2x * p.a2y * p.a2z * t1 - p.o2x * p.a2y * p.a2z * t1 * t2
-        - p.o2x * p.a2z * t0 * t3 + p.o2z * p.a2y * p.a2y - p.o2z * p.a2y * p.a2y * t2
-        + p.o2z * t2;
-    let t7 = p.c2z + p.o2x * p.a2y * t0 * t3 + p.o2x * p.a2z * p.a2z * t1
-        - p.o2x * p.a2z * p.a2z * t1 * t2 + p.o2x * t1 * t2 + p.o2z * p.a2y * p.a2z
-        - p.o2z * p.a2y * p.a2z * t2;
-    let t8 = t4 * t7 - t5 * t6;
-    let t9 = p.o2x * p.a2y * p.a2z * t0 * t2 - p.o2x * p.a2y * p.a2z * t0
-        + p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t3
-        - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t1 * t2 * t3
-        + p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t3
-        - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3 - p.a2z * p.c2z * t3;
-    let t10 = p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3
-        - p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t3 + p.o2x * p.a2y * t1 * t2 * t3
-        + p.o2x * p.a2y * p.a2y * t0 - p.o2x * p.a2y * p.a2y * t0 * t2
-        - p.o2x * p.a2y * p.a2y * t0 * t3 * t3
-        - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t3
-        + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 - p.o2x * p.a2z * p.a2z * t0 * t3 * t3
-        - p.o2x * t0 + p.o2x * t0 * t3 * t3;
-    let t11 = p.a2y * p.a2y * t3 - t3;
-    let t12 = t7 * t11
-        + t4
-            * (p.o2x * p.a2y * t0 * t2 + p.o2x * p.a2z * p.a2z * t1 * t3
-                - p.o2x * t1 * t3 + p.o2z * p.a2y * p.a2z * t3) - p.a2y * p.a2z * t3 * t6
-        - t5
-            * (p.o2x * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t0 * t2
-                + p.o2z * p.a2y * p.a2y * t3 - p.o2z * t3);
+    let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
+    let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
+    let t0_f = fma(
+        p.o2z * p.a2y,
+        p.a2y,
+        fma(
+            -p.o2x * p.a2z * t0,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z * t1, t2, p.o2x * p.a2y * p.a2z * t1),
+        ),
+    );
+    let t6 = fma(p.o2z, t2, fma(-p.o2z * p.a2y * p.a2y, t2, t0_f));
+    let t1_f = fma(
+        -p.o2x * p.a2z * p.a2z * t1,
+        t2,
+        fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
+    );
+    let t7 = fma(
+        -p.o2z * p.a2y * p.a2z,
+        t2,
+        fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t1_f)),
+    );
+    let t8 = fma(-t5, t6, t4 * t7);
+    let t2_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z, t0, p.o2x * p.a2y * p.a2z * t0 * t2),
+        ),
+    );
+    let t3_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
+        ),
+    );
+    let t9 = fma(-p.a2z * p.c2z, t3, t3_f);
+    let t4_f = fma(
+        p.o2x * p.a2y * p.a2y,
+        t0,
+        fma(
+            p.o2x * p.a2y * t1 * t2,
+            t3,
+            fma(
+                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
+                t3,
+                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3,
+            ),
+        ),
+    );
+    let t5_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+        t3,
+        fma(
+            -p.o2x * p.a2y * p.a2y * t0 * t3,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2y * t0, t2, t4_f),
+        ),
+    );
+    let t6_f = fma(
+        -p.o2x,
+        t0,
+        fma(
+            -p.o2x * p.a2z * p.a2z * t0 * t3,
+            t3,
+            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1, t3, t5_f),
+        ),
+    );
+    let t10 = fma(p.o2x * t0 * t3, t3, t6_f);
+    let t11 = fma(p.a2y * p.a2y, t3, -t3);
+    let t12 = fma(
+        -t5,
+        fma(
+            -p.o2z,
+            t3,
+            fma(
+                p.o2z * p.a2y * p.a2y,
+                t3,
+                fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
+            ),
+        ),
+        fma(
+            -p.a2y * p.a2z * t3,
+            t6,
+            fma(
+                t4,
+                fma(
+                    p.o2z * p.a2y * p.a2z,
+                    t3,
+                    fma(
+                        -p.o2x * t1,
+                        t3,
+                        fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
+                    ),
+                ),
+                t7 * t11,
+            ),
+        ),
+    );
+    let t7_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t2,
+        fma(
+            -p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3,
+            t3,
+            fma(
+                -p.o2x * p.a2y * p.a2z * t0,
+                t3,
+                p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2,
+            ),
+        ),
+    );
+    let t8_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3,
+        t3,
+        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t7_f)),
+    );
+    let t9_f = fma(
+        -p.o2x * p.a2y * t1 * t3,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2z * p.a2z * t1,
+            t2,
+            fma(
+                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
+                t2,
+                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3,
+            ),
+        ),
+    );
+    let t10_f = fma(
+        -2.0 * p.o2x * p.a2y * p.a2y * t0 * t2,
+        t3,
+        fma(p.o2x * p.a2y * p.a2y * t0, t3, fma(p.o2x * p.a2y * t1 * t2, t2, t9_f)),
+    );
+    let t11_f = fma(
+        p.o2x * p.a2y * p.a2y * p.a2y * t1,
+        t2,
+        fma(
+            -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+            t2,
+            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3, t3, t10_f),
+        ),
+    );
     let t13 = p.m2
-        * (2.0 * t8 * t12
-            + 2.0 * t9
-                * (p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2
-                    - p.o2x * p.a2y * p.a2z * t0 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2
-                    + p.o2x * p.a2z * t1 * t3 * t3 - p.o2x * p.a2z * t1 * t2 * t2
-                    - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3 * t3
-                    + p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t2
-                    - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 - p.a2z * p.c2z * t2)
-            + 2.0 * t10
-                * (p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3
-                    - p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t2
-                    + p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2
-                    - p.o2x * p.a2y * t1 * t3 * t3 + p.o2x * p.a2y * t1 * t2 * t2
-                    + p.o2x * p.a2y * p.a2y * t0 * t3
-                    - 2.0 * p.o2x * p.a2y * p.a2y * t0 * t2 * t3
-                    + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t2
-                    + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2
-                    - 2.0 * p.o2x * p.a2z * p.a2z * t0 * t2 * t3
-                    + 2.0 * p.o2x * t0 * t2 * t3));
+        * fma(
+            2.0 * t10,
+            fma(
+                2.0 * p.o2x * t0 * t2,
+                t3,
+                fma(-2.0 * p.o2x * p.a2z * p.a2z * t0 * t2, t3, t11_f),
+            ),
+            fma(
+                2.0 * t9,
+                fma(
+                    -p.a2z * p.c2z,
+                    t2,
+                    fma(
+                        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+                        t2,
+                        fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t8_f),
+                    ),
+                ),
+                2.0 * t8 * t12,
+            ),
+        );
     let t14 = p.a2z * p.a2z * p.i2xx * t2 * t3;
     let t15 = p.i2yy * t4 * t11;
     let t16 = p.a2y * p.a2z * p.i2zz * t3 * t5;
-    let t17 = 0.5 * t13 + t14 + t15 + t16;
-    let t18 = dq1 * t17
-        + dq2
-            * (p.a2y * p.m2 * p.c2z * t12 + p.a2y * p.i2yy * t11
-                + p.a2y * p.a2z * p.a2z * p.i2zz * t3);
+    let t17 = fma(0.5, t13, t14) + t15 + t16;
+    let t18 = fma(
+        dq2,
+        fma(
+            p.a2y * p.a2z * p.a2z * p.i2zz,
+            t3,
+            fma(p.a2y * p.i2yy, t11, p.a2y * p.m2 * p.c2z * t12),
+        ),
+        dq1 * t17,
+    );
     let t19 = -0.5 * t13 - t14 - t15 - t16;
-    let t20 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t8 * t8 + t9 * t9 + t10 * t10)
-        + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5;
+    let t12_f = fma(
+        p.a2z * p.a2z * p.i2xx * t3,
+        t3,
+        fma(p.m2, fma(t10, t10, fma(t9, t9, t8 * t8)), fma(p.m1 * p.c1x, p.c1x, p.i1zz)),
+    );
+    let t20 = fma(p.i2zz * t5, t5, fma(p.i2yy * t4, t4, t12_f));
     let t21 = 1.0 / t20;
-    let t22 = (p.a2y * p.m2 * p.c2z * t8 + p.a2y * p.i2yy * t4 + p.a2z * p.i2zz * t5)
+    let t22 = fma(p.a2z * p.i2zz, t5, fma(p.a2y * p.i2yy, t4, p.a2y * p.m2 * p.c2z * t8))
         * t21;
     let t23 = 1.0
-        / (p.a2z * p.a2z * p.i2zz + p.a2y * p.a2y * (p.i2yy + p.m2 * p.c2z * p.c2z)
-            - t20 * t22 * t22);
+        / fma(
+            -t20 * t22,
+            t22,
+            fma(p.a2y * p.a2y, fma(p.m2 * p.c2z, p.c2z, p.i2yy), p.a2z * p.a2z * p.i2zz),
+        );
     let t24 = 1.0 / p.r_weight[0];
     let t25 = 1.0 / p.r_weight[1];
-    let t26 = t23 * (s14 - s13 * t22);
-    let t27 = s13 * t21 - t22 * t26;
-    let t28 = t23 * (s24 - s23 * t22);
-    let t29 = s23 * t21 - t22 * t28;
-    let t30 = t23 * (s34 - s33 * t22);
-    let t31 = s33 * t21 - t22 * t30;
-    let t32 = t23 * (s44 - s34 * t22);
-    let t33 = s34 * t21 - t22 * t32;
+    let t26 = t23 * fma(-s13, t22, s14);
+    let t27 = fma(-t22, t26, s13 * t21);
+    let t28 = t23 * fma(-s23, t22, s24);
+    let t29 = fma(-t22, t28, s23 * t21);
+    let t30 = t23 * fma(-s33, t22, s34);
+    let t31 = fma(-t22, t30, s33 * t21);
+    let t32 = t23 * fma(-s34, t22, s44);
+    let t33 = fma(-t22, t32, s34 * t21);
+    let t13_f = fma(t24 * t27, t31, fma(dq1 * t19, t26, fma(dq2 * t17, t27, -s11)));
+    let t14_f = fma(t24 * t29, t31, fma(dq1 * t19, t28, fma(dq2 * t17, t29, -s12)));
+    let t15_f = fma(
+        t24 * t31,
+        t31,
+        fma(2.0 * dq1 * t19, t30, fma(-2.0, s13, 2.0 * dq2 * t17 * t31) - p.q_weight[2]),
+    );
+    let t16_f = fma(dq1 * t19, t32, fma(dq2 * t17, t33, fma(t18, t31, -s14) - s23));
     [
-        t24 * t27 * t27 - p.q_weight[0] + t25 * t26 * t26,
-        t24 * t27 * t29 + t25 * t26 * t28,
-        dq2 * t17 * t27 - s11 + dq1 * t19 * t26 + t24 * t27 * t31 + t25 * t26 * t30,
-        t18 * t27 - s12 + t24 * t27 * t33 + t25 * t26 * t32,
-        t24 * t29 * t29 - p.q_weight[1] + t25 * t28 * t28,
-        dq2 * t17 * t29 - s12 + dq1 * t19 * t28 + t24 * t29 * t31 + t25 * t28 * t30,
-        t18 * t29 - s22 + t24 * t29 * t33 + t25 * t28 * t32,
-        2.0 * dq2 * t17 * t31 - 2.0 * s13 - p.q_weight[2] + 2.0 * dq1 * t19 * t30
-            + t24 * t31 * t31 + t25 * t30 * t30,
-        t18 * t31 - s14 - s23 + dq2 * t17 * t33 + dq1 * t19 * t32 + t24 * t31 * t33
-            + t25 * t30 * t32,
-        2.0 * t18 * t33 - 2.0 * s24 - p.q_weight[3] + t24 * t33 * t33 + t25 * t32 * t32,
+        fma(t25 * t26, t26, fma(t24 * t27, t27, -p.q_weight[0])),
+        fma(t25 * t26, t28, t24 * t27 * t29),
+        fma(t25 * t26, t30, t13_f),
+        fma(t25 * t26, t32, fma(t24 * t27, t33, fma(t18, t27, -s12))),
+        fma(t25 * t28, t28, fma(t24 * t29, t29, -p.q_weight[1])),
+        fma(t25 * t28, t30, t14_f),
+        fma(t25 * t28, t32, fma(t24 * t29, t33, fma(t18, t29, -s22))),
+        fma(t25 * t30, t30, t15_f),
+        fma(t25 * t30, t32, fma(t24 * t31, t33, t16_f)),
+        fma(
+            t25 * t32,
+            t32,
+            fma(t24 * t33, t33, fma(-2.0, s24, 2.0 * t18 * t33) - p.q_weight[3]),
+        ),
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -656,45 +1428,107 @@ pub fn control(
     let t1 = p.yaw2.sin();
     let t2 = q2.cos();
     let t3 = q2.sin();
-    let t4 = t2 + p.a2y * p.a2y - p.a2y * p.a2y * t2;
-    let t5 = p.a2y * p.a2z - p.a2y * p.a2z * t2;
-    let t6 = t4
-        * (p.c2z + p.o2x * p.a2y * t0 * t3 + p.o2x * p.a2z * p.a2z * t1
-            - p.o2x * p.a2z * p.a2z * t1 * t2 + p.o2x * t1 * t2 + p.o2z * p.a2y * p.a2z
-            - p.o2z * p.a2y * p.a2z * t2)
-        - t5
-            * (p.o2x * p.a2y * p.a2z * t1 - p.o2x * p.a2y * p.a2z * t1 * t2
-                - p.o2x * p.a2z * t0 * t3 + p.o2z * p.a2y * p.a2y
-                - p.o2z * p.a2y * p.a2y * t2 + p.o2z * t2);
-    let t7 = p.o2x * p.a2y * p.a2z * t0 * t2 - p.o2x * p.a2y * p.a2z * t0
-        + p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t3
-        - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t1 * t2 * t3
-        + p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t3
-        - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3 - p.a2z * p.c2z * t3;
-    let t8 = p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3
-        - p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t3 + p.o2x * p.a2y * t1 * t2 * t3
-        + p.o2x * p.a2y * p.a2y * t0 - p.o2x * p.a2y * p.a2y * t0 * t2
-        - p.o2x * p.a2y * p.a2y * t0 * t3 * t3
-        - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t3
-        + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 - p.o2x * p.a2z * p.a2z * t0 * t3 * t3
-        - p.o2x * t0 + p.o2x * t0 * t3 * t3;
-    let t9 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t6 * t6 + t7 * t7 + t8 * t8)
-        + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5;
+    let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
+    let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
+    let t0_f = fma(
+        -p.o2x * p.a2z * p.a2z * t1,
+        t2,
+        fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
+    );
+    let t1_f = fma(
+        p.o2z * p.a2y,
+        p.a2y,
+        fma(
+            -p.o2x * p.a2z * t0,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z * t1, t2, p.o2x * p.a2y * p.a2z * t1),
+        ),
+    );
+    let t6 = fma(
+        -t5,
+        fma(p.o2z, t2, fma(-p.o2z * p.a2y * p.a2y, t2, t1_f)),
+        t4
+            * fma(
+                -p.o2z * p.a2y * p.a2z,
+                t2,
+                fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t0_f)),
+            ),
+    );
+    let t2_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z, t0, p.o2x * p.a2y * p.a2z * t0 * t2),
+        ),
+    );
+    let t3_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
+        ),
+    );
+    let t7 = fma(-p.a2z * p.c2z, t3, t3_f);
+    let t4_f = fma(
+        p.o2x * p.a2y * p.a2y,
+        t0,
+        fma(
+            p.o2x * p.a2y * t1 * t2,
+            t3,
+            fma(
+                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
+                t3,
+                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3,
+            ),
+        ),
+    );
+    let t5_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+        t3,
+        fma(
+            -p.o2x * p.a2y * p.a2y * t0 * t3,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2y * t0, t2, t4_f),
+        ),
+    );
+    let t6_f = fma(
+        -p.o2x,
+        t0,
+        fma(
+            -p.o2x * p.a2z * p.a2z * t0 * t3,
+            t3,
+            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1, t3, t5_f),
+        ),
+    );
+    let t8 = fma(p.o2x * t0 * t3, t3, t6_f);
+    let t7_f = fma(
+        p.a2z * p.a2z * p.i2xx * t3,
+        t3,
+        fma(p.m2, fma(t8, t8, fma(t7, t7, t6 * t6)), fma(p.m1 * p.c1x, p.c1x, p.i1zz)),
+    );
+    let t9 = fma(p.i2zz * t5, t5, fma(p.i2yy * t4, t4, t7_f));
     let t10 = 1.0 / t9;
-    let t11 = (p.a2y * p.m2 * p.c2z * t6 + p.a2y * p.i2yy * t4 + p.a2z * p.i2zz * t5)
+    let t11 = fma(p.a2z * p.i2zz, t5, fma(p.a2y * p.i2yy, t4, p.a2y * p.m2 * p.c2z * t6))
         * t10;
     let t12 = q1 - x_ref[0];
     let t13 = q2 - x_ref[1];
     let t14 = dq1 - x_ref[2];
     let t15 = dq2 - x_ref[3];
-    let t16 = s13 * t12 + s23 * t13 + s33 * t14 + s34 * t15;
+    let t16 = fma(s34, t15, fma(s33, t14, fma(s23, t13, s13 * t12)));
+    let t8_f = fma(s44, t15, fma(s34, t14, fma(s24, t13, s14 * t12)));
     let t17 = (1.0
-        / (p.a2z * p.a2z * p.i2zz + p.a2y * p.a2y * (p.i2yy + p.m2 * p.c2z * p.c2z)
-            - t9 * t11 * t11))
-        * (s14 * t12 + s24 * t13 + s34 * t14 + s44 * t15 - t11 * t16);
+        / fma(
+            -t9 * t11,
+            t11,
+            fma(p.a2y * p.a2y, fma(p.m2 * p.c2z, p.c2z, p.i2yy), p.a2z * p.a2z * p.i2zz),
+        )) * fma(-t11, t16, t8_f);
     [
-        -(1.0 / p.r_weight[0]) * (t10 * t16 - t11 * t17),
-        p.g * p.a2y * p.a2z * p.m2 * p.c2z * t3 - (1.0 / p.r_weight[1]) * t17,
+        -(1.0 / p.r_weight[0]) * fma(-t11, t17, t10 * t16),
+        fma(-1.0 / p.r_weight[1], t17, p.g * p.a2y * p.a2z * p.m2 * p.c2z * t3),
     ]
 }
 /// ∂Ṡ/∂s of `riccati_rhs`, row k = packed Ṡ entry, column l = packed S entry.
@@ -721,89 +1555,220 @@ pub fn riccati_jacobian_s(
     let t1 = p.yaw2.sin();
     let t2 = q2.cos();
     let t3 = q2.sin();
-    let t4 = t2 + p.a2y * p.a2y - p.a2y * p.a2y * t2;
-    let t5 = p.a2y * p.a2z - p.a2y * p.a2z * t2;
-    let t6 = p.o2x * p.a2y * p.a2z * t1 - p.o2x * p.a2y * p.a2z * t1 * t2
-        - p.o2x * p.a2z * t0 * t3 + p.o2z * p.a2y * p.a2y - p.o2z * p.a2y * p.a2y * t2
-        + p.o2z * t2;
-    let t7 = p.c2z + p.o2x * p.a2y * t0 * t3 + p.o2x * p.a2z * p.a2z * t1
-        - p.o2x * p.a2z * p.a2z * t1 * t2 + p.o2x * t1 * t2 + p.o2z * p.a2y * p.a2z
-        - p.o2z * p.a2y * p.a2z * t2;
-    let t8 = t4 * t7 - t5 * t6;
-    let t9 = p.o2x * p.a2y * p.a2z * t0 * t2 - p.o2x * p.a2y * p.a2z * t0
-        + p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t3
-        - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t1 * t2 * t3
-        + p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t3
-        - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3 - p.a2z * p.c2z * t3;
-    let t10 = p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3
-        - p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t3 + p.o2x * p.a2y * t1 * t2 * t3
-        + p.o2x * p.a2y * p.a2y * t0 - p.o2x * p.a2y * p.a2y * t0 * t2
-        - p.o2x * p.a2y * p.a2y * t0 * t3 * t3
-        - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t3
-        + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 - p.o2x * p.a2z * p.a2z * t0 * t3 * t3
-        - p.o2x * t0 + p.o2x * t0 * t3 * t3;
-    let t11 = p.a2y * p.a2y * t3 - t3;
-    let t12 = t7 * t11
-        + t4
-            * (p.o2x * p.a2y * t0 * t2 + p.o2x * p.a2z * p.a2z * t1 * t3
-                - p.o2x * t1 * t3 + p.o2z * p.a2y * p.a2z * t3) - p.a2y * p.a2z * t3 * t6
-        - t5
-            * (p.o2x * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t0 * t2
-                + p.o2z * p.a2y * p.a2y * t3 - p.o2z * t3);
+    let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
+    let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
+    let t0_f = fma(
+        p.o2z * p.a2y,
+        p.a2y,
+        fma(
+            -p.o2x * p.a2z * t0,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z * t1, t2, p.o2x * p.a2y * p.a2z * t1),
+        ),
+    );
+    let t6 = fma(p.o2z, t2, fma(-p.o2z * p.a2y * p.a2y, t2, t0_f));
+    let t1_f = fma(
+        -p.o2x * p.a2z * p.a2z * t1,
+        t2,
+        fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
+    );
+    let t7 = fma(
+        -p.o2z * p.a2y * p.a2z,
+        t2,
+        fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t1_f)),
+    );
+    let t8 = fma(-t5, t6, t4 * t7);
+    let t2_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z, t0, p.o2x * p.a2y * p.a2z * t0 * t2),
+        ),
+    );
+    let t3_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
+        ),
+    );
+    let t9 = fma(-p.a2z * p.c2z, t3, t3_f);
+    let t4_f = fma(
+        p.o2x * p.a2y * p.a2y,
+        t0,
+        fma(
+            p.o2x * p.a2y * t1 * t2,
+            t3,
+            fma(
+                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
+                t3,
+                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3,
+            ),
+        ),
+    );
+    let t5_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+        t3,
+        fma(
+            -p.o2x * p.a2y * p.a2y * t0 * t3,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2y * t0, t2, t4_f),
+        ),
+    );
+    let t6_f = fma(
+        -p.o2x,
+        t0,
+        fma(
+            -p.o2x * p.a2z * p.a2z * t0 * t3,
+            t3,
+            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1, t3, t5_f),
+        ),
+    );
+    let t10 = fma(p.o2x * t0 * t3, t3, t6_f);
+    let t11 = fma(p.a2y * p.a2y, t3, -t3);
+    let t12 = fma(
+        -t5,
+        fma(
+            -p.o2z,
+            t3,
+            fma(
+                p.o2z * p.a2y * p.a2y,
+                t3,
+                fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
+            ),
+        ),
+        fma(
+            -p.a2y * p.a2z * t3,
+            t6,
+            fma(
+                t4,
+                fma(
+                    p.o2z * p.a2y * p.a2z,
+                    t3,
+                    fma(
+                        -p.o2x * t1,
+                        t3,
+                        fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
+                    ),
+                ),
+                t7 * t11,
+            ),
+        ),
+    );
+    let t7_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t2,
+        fma(
+            -p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3,
+            t3,
+            fma(
+                -p.o2x * p.a2y * p.a2z * t0,
+                t3,
+                p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2,
+            ),
+        ),
+    );
+    let t8_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3,
+        t3,
+        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t7_f)),
+    );
+    let t9_f = fma(
+        -p.o2x * p.a2y * t1 * t3,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2z * p.a2z * t1,
+            t2,
+            fma(
+                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
+                t2,
+                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3,
+            ),
+        ),
+    );
+    let t10_f = fma(
+        -2.0 * p.o2x * p.a2y * p.a2y * t0 * t2,
+        t3,
+        fma(p.o2x * p.a2y * p.a2y * t0, t3, fma(p.o2x * p.a2y * t1 * t2, t2, t9_f)),
+    );
+    let t11_f = fma(
+        p.o2x * p.a2y * p.a2y * p.a2y * t1,
+        t2,
+        fma(
+            -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+            t2,
+            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3, t3, t10_f),
+        ),
+    );
     let t13 = p.m2
-        * (2.0 * t8 * t12
-            + 2.0 * t9
-                * (p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2
-                    - p.o2x * p.a2y * p.a2z * t0 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2
-                    + p.o2x * p.a2z * t1 * t3 * t3 - p.o2x * p.a2z * t1 * t2 * t2
-                    - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3 * t3
-                    + p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t2
-                    - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 - p.a2z * p.c2z * t2)
-            + 2.0 * t10
-                * (p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3
-                    - p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t2
-                    + p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2
-                    - p.o2x * p.a2y * t1 * t3 * t3 + p.o2x * p.a2y * t1 * t2 * t2
-                    + p.o2x * p.a2y * p.a2y * t0 * t3
-                    - 2.0 * p.o2x * p.a2y * p.a2y * t0 * t2 * t3
-                    + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t2
-                    + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2
-                    - 2.0 * p.o2x * p.a2z * p.a2z * t0 * t2 * t3
-                    + 2.0 * p.o2x * t0 * t2 * t3));
+        * fma(
+            2.0 * t10,
+            fma(
+                2.0 * p.o2x * t0 * t2,
+                t3,
+                fma(-2.0 * p.o2x * p.a2z * p.a2z * t0 * t2, t3, t11_f),
+            ),
+            fma(
+                2.0 * t9,
+                fma(
+                    -p.a2z * p.c2z,
+                    t2,
+                    fma(
+                        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+                        t2,
+                        fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t8_f),
+                    ),
+                ),
+                2.0 * t8 * t12,
+            ),
+        );
     let t14 = p.a2z * p.a2z * p.i2xx * t2 * t3;
     let t15 = p.i2yy * t4 * t11;
     let t16 = p.a2y * p.a2z * p.i2zz * t3 * t5;
-    let t17 = 0.5 * t13 + t14 + t15 + t16;
-    let t18 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t8 * t8 + t9 * t9 + t10 * t10)
-        + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5;
+    let t17 = fma(0.5, t13, t14) + t15 + t16;
+    let t12_f = fma(
+        p.a2z * p.a2z * p.i2xx * t3,
+        t3,
+        fma(p.m2, fma(t10, t10, fma(t9, t9, t8 * t8)), fma(p.m1 * p.c1x, p.c1x, p.i1zz)),
+    );
+    let t18 = fma(p.i2zz * t5, t5, fma(p.i2yy * t4, t4, t12_f));
     let t19 = 1.0 / t18;
-    let t20 = (p.a2y * p.m2 * p.c2z * t8 + p.a2y * p.i2yy * t4 + p.a2z * p.i2zz * t5)
+    let t20 = fma(p.a2z * p.i2zz, t5, fma(p.a2y * p.i2yy, t4, p.a2y * p.m2 * p.c2z * t8))
         * t19;
     let t21 = 1.0
-        / (p.a2z * p.a2z * p.i2zz + p.a2y * p.a2y * (p.i2yy + p.m2 * p.c2z * p.c2z)
-            - t18 * t20 * t20);
+        / fma(
+            -t18 * t20,
+            t20,
+            fma(p.a2y * p.a2y, fma(p.m2 * p.c2z, p.c2z, p.i2yy), p.a2z * p.a2z * p.i2zz),
+        );
     let t22 = -t20;
-    let t23 = t19 + t21 * t22 * t22;
+    let t23 = fma(t21 * t22, t22, t19);
     let t24 = t21 * t22;
     let t25 = 1.0 / p.r_weight[0];
     let t26 = 1.0 / p.r_weight[1];
     let t27 = dq2 * t17;
-    let t28 = t21 * (dq1 * (-0.5 * t13 - t14 - t15 - t16) - t20 * t27);
-    let t29 = dq1 * t17
-        + dq2
-            * (p.a2y * p.m2 * p.c2z * t12 + p.a2y * p.i2yy * t11
-                + p.a2y * p.a2z * p.a2z * p.i2zz * t3);
+    let t28 = t21 * fma(-t20, t27, dq1 * (-0.5 * t13 - t14 - t15 - t16));
+    let t29 = fma(
+        dq2,
+        fma(
+            p.a2y * p.a2z * p.a2z * p.i2zz,
+            t3,
+            fma(p.a2y * p.i2yy, t11, p.a2y * p.m2 * p.c2z * t12),
+        ),
+        dq1 * t17,
+    );
     let t30 = t21 * (-t20 * t29);
-    let t31 = -(t19 * t27 - t20 * t28);
-    let t32 = -(t19 * t29 - t20 * t30);
+    let t31 = -fma(-t20, t28, t19 * t27);
+    let t32 = -fma(-t20, t30, t19 * t29);
     let t33 = -t28;
     let t34 = -t30;
-    let t35 = t23 * t23 * t25 + t24 * t24 * t26;
-    let t36 = t23 * t24 * t25 + t21 * t24 * t26;
-    let t37 = t24 * t24 * t25 + t21 * t21 * t26;
+    let t35 = fma(t24 * t24, t26, t23 * t23 * t25);
+    let t36 = fma(t21 * t24, t26, t23 * t24 * t25);
+    let t37 = fma(t21 * t21, t26, t24 * t24 * t25);
     let t38 = s13 * t35;
     let t39 = s14 * t36;
     let t40 = t38 + t39;
@@ -831,8 +1796,8 @@ pub fn riccati_jacobian_s(
         [
             0.0,
             0.0,
-            2.0 * t38 + 2.0 * t39,
-            2.0 * t41 + 2.0 * t42,
+            fma(2.0, t39, 2.0 * t38),
+            fma(2.0, t42, 2.0 * t41),
             0.0,
             0.0,
             0.0,
@@ -849,8 +1814,8 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             0.0,
-            2.0 * t44 + 2.0 * t45,
-            2.0 * t47 + 2.0 * t48,
+            fma(2.0, t45, 2.0 * t44),
+            fma(2.0, t48, 2.0 * t47),
             0.0,
             0.0,
             0.0,
@@ -865,8 +1830,8 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             0.0,
-            2.0 * t50 - 2.0 * t31 + 2.0 * t51,
-            2.0 * t52 - 2.0 * t33 + 2.0 * t53,
+            fma(2.0, t51, fma(-2.0, t31, 2.0 * t50)),
+            fma(2.0, t53, fma(-2.0, t33, 2.0 * t52)),
             0.0,
         ],
         [
@@ -878,7 +1843,7 @@ pub fn riccati_jacobian_s(
             -1.0,
             0.0,
             t59,
-            t50 - t31 - t34 + 2.0 * t51 + t56,
+            fma(2.0, t51, t50 - t31 - t34) + t56,
             t58,
         ],
         [
@@ -890,8 +1855,8 @@ pub fn riccati_jacobian_s(
             0.0,
             -2.0,
             0.0,
-            2.0 * t54 - 2.0 * t32 + 2.0 * t55,
-            2.0 * t51 - 2.0 * t34 + 2.0 * t56,
+            fma(2.0, t55, fma(-2.0, t32, 2.0 * t54)),
+            fma(2.0, t56, fma(-2.0, t34, 2.0 * t51)),
         ],
     ]
 }
@@ -916,20 +1881,24 @@ pub fn riccati_jacobian_x(
     let t2 = q2.cos();
     let t3 = q2.sin();
     let t4 = p.a2y * p.a2y * t2;
-    let t5 = t2 + p.a2y * p.a2y - t4;
-    let t6 = p.a2y * p.a2z - p.a2y * p.a2z * t2;
+    let t5 = fma(p.a2y, p.a2y, t2) - t4;
+    let t6 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
     let t7 = p.o2x * p.a2y * p.a2z * t1 * t2;
     let t8 = p.o2x * p.a2z * t0 * t3;
     let t9 = p.o2z * p.a2y * p.a2y * t2;
     let t10 = p.o2z * t2;
-    let t11 = p.o2x * p.a2y * p.a2z * t1 - t7 - t8 + p.o2z * p.a2y * p.a2y - t9 + t10;
+    let t11 = fma(p.o2z * p.a2y, p.a2y, fma(p.o2x * p.a2y * p.a2z, t1, -t7) - t8) - t9
+        + t10;
     let t12 = p.o2x * p.a2y * t0 * t3;
     let t13 = p.o2x * p.a2z * p.a2z * t1 * t2;
     let t14 = p.o2x * t1 * t2;
     let t15 = p.o2z * p.a2y * p.a2z * t2;
-    let t16 = p.c2z + t12 + p.o2x * p.a2z * p.a2z * t1 - t13 + t14
-        + p.o2z * p.a2y * p.a2z - t15;
-    let t17 = t5 * t16 - t6 * t11;
+    let t16 = fma(
+        p.o2z * p.a2y,
+        p.a2z,
+        fma(p.o2x * p.a2z * p.a2z, t1, p.c2z + t12) - t13 + t14,
+    ) - t15;
+    let t17 = fma(-t6, t11, t5 * t16);
     let t18 = p.o2x * p.a2y * p.a2z * t0 * t2;
     let t19 = p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t3;
     let t20 = p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3;
@@ -937,7 +1906,7 @@ pub fn riccati_jacobian_x(
     let t22 = p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t3;
     let t23 = p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3;
     let t24 = p.a2z * p.c2z * t3;
-    let t25 = t18 - p.o2x * p.a2y * p.a2z * t0 + t19 - t20 - t21 + t22 - t23 - t24;
+    let t25 = fma(-p.o2x * p.a2y * p.a2z, t0, t18) + t19 - t20 - t21 + t22 - t23 - t24;
     let t26 = p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t3;
     let t27 = p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3;
     let t28 = p.o2x * p.a2y * t1 * t2 * t3;
@@ -947,157 +1916,257 @@ pub fn riccati_jacobian_x(
     let t32 = p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3;
     let t33 = p.o2x * p.a2z * p.a2z * t0 * t3 * t3;
     let t34 = p.o2x * t0 * t3 * t3;
-    let t35 = t27 - t26 + t28 + p.o2x * p.a2y * p.a2y * t0 - t29 - t30 - t31 + t32 - t33
-        - p.o2x * t0 + t34;
+    let t35 = fma(
+        -p.o2x,
+        t0,
+        fma(p.o2x * p.a2y * p.a2y, t0, t27 - t26 + t28) - t29 - t30 - t31 + t32 - t33,
+    ) + t34;
     let t36 = p.a2z * p.a2z * p.i2xx * t3 * t3;
-    let t37 = p.a2y * p.m2 * p.c2z * t17 + p.a2y * p.i2yy * t5 + p.a2z * p.i2zz * t6;
-    let t38 = p.a2y * p.a2y * t3 - t3;
-    let t39 = p.o2x * p.a2y * t0 * t2 + p.o2x * p.a2z * p.a2z * t1 * t3 - p.o2x * t1 * t3
-        + p.o2z * p.a2y * p.a2z * t3;
-    let t40 = p.o2x * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t0 * t2
-        + p.o2z * p.a2y * p.a2y * t3 - p.o2z * t3;
-    let t41 = t16 * t38 + t5 * t39 - p.a2y * p.a2z * t3 * t11 - t6 * t40;
-    let t42 = p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2
-        - p.o2x * p.a2y * p.a2z * t0 * t3 - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3 * t3
-        - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 + p.o2x * p.a2z * t1 * t3 * t3
-        - p.o2x * p.a2z * t1 * t2 * t2 - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3 * t3
-        + p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t2
-        - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 - p.a2z * p.c2z * t2;
-    let t43 = p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3
-        - p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t2
-        + p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 - p.o2x * p.a2y * t1 * t3 * t3
-        + p.o2x * p.a2y * t1 * t2 * t2 + p.o2x * p.a2y * p.a2y * t0 * t3
-        - 2.0 * p.o2x * p.a2y * p.a2y * t0 * t2 * t3
-        + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 * t3
-        - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t2
-        + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2
-        - 2.0 * p.o2x * p.a2z * p.a2z * t0 * t2 * t3 + 2.0 * p.o2x * t0 * t2 * t3;
-    let t44 = p.m2 * (2.0 * t17 * t41 + 2.0 * t25 * t42 + 2.0 * t35 * t43);
+    let t37 = fma(
+        p.a2z * p.i2zz,
+        t6,
+        fma(p.a2y * p.i2yy, t5, p.a2y * p.m2 * p.c2z * t17),
+    );
+    let t38 = fma(p.a2y * p.a2y, t3, -t3);
+    let t39 = fma(
+        p.o2z * p.a2y * p.a2z,
+        t3,
+        fma(
+            -p.o2x * t1,
+            t3,
+            fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
+        ),
+    );
+    let t40 = fma(
+        -p.o2z,
+        t3,
+        fma(
+            p.o2z * p.a2y * p.a2y,
+            t3,
+            fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
+        ),
+    );
+    let t41 = fma(-t6, t40, fma(-p.a2y * p.a2z * t3, t11, fma(t5, t39, t16 * t38)));
+    let t0_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t2,
+        fma(
+            -p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3,
+            t3,
+            fma(
+                -p.o2x * p.a2y * p.a2z * t0,
+                t3,
+                p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2,
+            ),
+        ),
+    );
+    let t1_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3,
+        t3,
+        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t0_f)),
+    );
+    let t42 = fma(
+        -p.a2z * p.c2z,
+        t2,
+        fma(
+            -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+            t2,
+            fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t1_f),
+        ),
+    );
+    let t2_f = fma(
+        -p.o2x * p.a2y * t1 * t3,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2z * p.a2z * t1,
+            t2,
+            fma(
+                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
+                t2,
+                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3,
+            ),
+        ),
+    );
+    let t3_f = fma(
+        -2.0 * p.o2x * p.a2y * p.a2y * t0 * t2,
+        t3,
+        fma(p.o2x * p.a2y * p.a2y * t0, t3, fma(p.o2x * p.a2y * t1 * t2, t2, t2_f)),
+    );
+    let t4_f = fma(
+        p.o2x * p.a2y * p.a2y * p.a2y * t1,
+        t2,
+        fma(
+            -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+            t2,
+            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3, t3, t3_f),
+        ),
+    );
+    let t43 = fma(
+        2.0 * p.o2x * t0 * t2,
+        t3,
+        fma(-2.0 * p.o2x * p.a2z * p.a2z * t0 * t2, t3, t4_f),
+    );
+    let t44 = p.m2 * fma(2.0 * t35, t43, fma(2.0 * t25, t42, 2.0 * t17 * t41));
     let t45 = p.a2z * p.a2z * p.i2xx * t2 * t3;
     let t46 = p.i2yy * t5 * t38;
     let t47 = p.a2y * p.a2z * p.i2zz * t3 * t6;
-    let t48 = p.a2y * p.m2 * p.c2z * t41 + p.a2y * p.i2yy * t38
-        + p.a2y * p.a2z * p.a2z * p.i2zz * t3;
-    let t49 = 0.5 * t44 + t45 + t46 + t47;
-    let t50 = dq1 * t49 + dq2 * t48;
+    let t48 = fma(
+        p.a2y * p.a2z * p.a2z * p.i2zz,
+        t3,
+        fma(p.a2y * p.i2yy, t38, p.a2y * p.m2 * p.c2z * t41),
+    );
+    let t49 = fma(0.5, t44, t45) + t46 + t47;
+    let t50 = fma(dq2, t48, dq1 * t49);
     let t51 = -0.5 * t44 - t45 - t46 - t47;
-    let t52 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t17 * t17 + t25 * t25 + t35 * t35)
-        + t36 + p.i2yy * t5 * t5 + p.i2zz * t6 * t6;
+    let t5_f = fma(
+        p.i2yy * t5,
+        t5,
+        fma(
+            p.m2,
+            fma(t35, t35, fma(t25, t25, t17 * t17)),
+            fma(p.m1 * p.c1x, p.c1x, p.i1zz),
+        ) + t36,
+    );
+    let t52 = fma(p.i2zz * t6, t6, t5_f);
     let t53 = 1.0 / t52;
     let t54 = t37 * t53;
-    let t55 = p.a2z * p.a2z * p.i2zz + p.a2y * p.a2y * (p.i2yy + p.m2 * p.c2z * p.c2z)
-        - t52 * t54 * t54;
+    let t55 = fma(
+        -t52 * t54,
+        t54,
+        fma(p.a2y * p.a2y, fma(p.m2 * p.c2z, p.c2z, p.i2yy), p.a2z * p.a2z * p.i2zz),
+    );
     let t56 = 1.0 / t55;
     let t57 = 1.0 / p.r_weight[0];
     let t58 = 1.0 / p.r_weight[1];
-    let t59 = s14 - s13 * t54;
+    let t59 = fma(-s13, t54, s14);
     let t60 = t56 * t59;
-    let t61 = s13 * t53 - t54 * t60;
-    let t62 = s24 - s23 * t54;
+    let t61 = fma(-t54, t60, s13 * t53);
+    let t62 = fma(-s23, t54, s24);
     let t63 = t56 * t62;
-    let t64 = s23 * t53 - t54 * t63;
-    let t65 = s34 - s33 * t54;
+    let t64 = fma(-t54, t63, s23 * t53);
+    let t65 = fma(-s33, t54, s34);
     let t66 = t56 * t65;
-    let t67 = s33 * t53 - t54 * t66;
-    let t68 = s44 - s34 * t54;
+    let t67 = fma(-t54, t66, s33 * t53);
+    let t68 = fma(-s34, t54, s44);
     let t69 = t56 * t68;
-    let t70 = s34 * t53 - t54 * t69;
-    let t71 = t44 + 2.0 * t45 + 2.0 * t46 + 2.0 * t47;
+    let t70 = fma(-t54, t69, s34 * t53);
+    let t71 = fma(2.0, t47, fma(2.0, t46, fma(2.0, t45, t44)));
     let t72 = -t71 / (t52 * t52);
-    let t73 = t48 * t53 + t37 * t72;
-    let t74 = -(-t54 * t54 * t71 - 2.0 * t52 * t54 * t73) / (t55 * t55);
-    let t75 = t59 * t74 + t56 * (-s13 * t73);
-    let t76 = s13 * t72 - t60 * t73 - t54 * t75;
-    let t77 = t62 * t74 + t56 * (-s23 * t73);
-    let t78 = s23 * t72 - t63 * t73 - t54 * t77;
+    let t73 = fma(t37, t72, t48 * t53);
+    let t74 = -fma(-2.0 * t52 * t54, t73, -t54 * t54 * t71) / (t55 * t55);
+    let t75 = fma(t56, -s13 * t73, t59 * t74);
+    let t76 = fma(-t54, t75, fma(-t60, t73, s13 * t72));
+    let t77 = fma(t56, -s23 * t73, t62 * t74);
+    let t78 = fma(-t54, t77, fma(-t63, t73, s23 * t72));
     let t79 = t4 - t2;
-    let t80 = 2.0 * t38 * t39 + t16 * t79 + t5 * (t13 - t12 - t14 + t15)
-        - p.a2y * p.a2z * t2 * t11 - 2.0 * p.a2y * p.a2z * t3 * t40
-        - t6 * (t7 + t8 + t9 - t10);
+    let t6_f = fma(
+        -p.a2y * p.a2z * t2,
+        t11,
+        fma(t5, t13 - t12 - t14 + t15, fma(t16, t79, 2.0 * t38 * t39)),
+    );
+    let t80 = fma(-t6, t7 + t8 + t9 - t10, fma(-2.0 * p.a2y * p.a2z * t3, t40, t6_f));
+    let t7_f = fma(2.0, t30, fma(-4.0, t28, fma(4.0, t26, -t27)) + t29);
+    let t8_f = fma(-2.0, t34, fma(2.0, t33, fma(4.0, t31, t7_f) - t32));
+    let t9_f = fma(
+        2.0 * t25,
+        fma(-4.0, t22, fma(4.0, t21, fma(-4.0, t19, t20 - t18))) + t23 + t24,
+        fma(2.0 * t42, t42, fma(2.0 * t17, t80, 2.0 * t41 * t41)),
+    );
     let t81 = p.m2
-        * (2.0 * t41 * t41 + 2.0 * t17 * t80 + 2.0 * t42 * t42
-            + 2.0 * t25 * (t20 - t18 - 4.0 * t19 + 4.0 * t21 - 4.0 * t22 + t23 + t24)
-            + 2.0 * t43 * t43
-            + 2.0 * t35
-                * (4.0 * t26 - t27 - 4.0 * t28 + t29 + 2.0 * t30 + 4.0 * t31 - t32
-                    + 2.0 * t33 - 2.0 * t34 - 2.0 * p.o2x * p.a2y * p.a2y * t0 * t2 * t2
-                    - 2.0 * p.o2x * p.a2z * p.a2z * t0 * t2 * t2
-                    + 2.0 * p.o2x * t0 * t2 * t2));
+        * fma(
+            2.0 * t35,
+            fma(
+                2.0 * p.o2x * t0 * t2,
+                t2,
+                fma(
+                    -2.0 * p.o2x * p.a2z * p.a2z * t0 * t2,
+                    t2,
+                    fma(-2.0 * p.o2x * p.a2y * p.a2y * t0 * t2, t2, t8_f),
+                ),
+            ),
+            fma(2.0 * t43, t43, t9_f),
+        );
     let t82 = p.a2z * p.a2z * p.i2xx * t2 * t2;
     let t83 = p.i2yy * t38 * t38;
     let t84 = p.i2yy * t5 * t79;
     let t85 = p.a2y * p.a2z * p.i2zz * t2 * t6;
     let t86 = p.a2y * p.a2y * p.a2z * p.a2z * p.i2zz * t3 * t3;
-    let t87 = 0.5 * t81 - t36 + t82 + t83 + t84 + t85 + t86;
-    let t88 = t36 - 0.5 * t81 - t82 - t83 - t84 - t85 - t86;
-    let t89 = t65 * t74 + t56 * (-s33 * t73);
-    let t90 = s33 * t72 - t66 * t73 - t54 * t89;
+    let t87 = fma(0.5, t81, -t36) + t82 + t83 + t84 + t85 + t86;
+    let t88 = fma(-0.5, t81, t36) - t82 - t83 - t84 - t85 - t86;
+    let t89 = fma(t56, -s33 * t73, t65 * t74);
+    let t90 = fma(-t54, t89, fma(-t66, t73, s33 * t72));
     let t91 = t49 * t61;
-    let t92 = dq1 * t87
-        + dq2
-            * (p.a2y * p.m2 * p.c2z * t80 + p.a2y * p.i2yy * t79
-                + p.a2y * p.a2z * p.a2z * p.i2zz * t2);
-    let t93 = t68 * t74 + t56 * (-s34 * t73);
-    let t94 = s34 * t72 - t69 * t73 - t54 * t93;
+    let t92 = fma(
+        dq2,
+        fma(
+            p.a2y * p.a2z * p.a2z * p.i2zz,
+            t2,
+            fma(p.a2y * p.i2yy, t79, p.a2y * p.m2 * p.c2z * t80),
+        ),
+        dq1 * t87,
+    );
+    let t93 = fma(t56, -s34 * t73, t68 * t74);
+    let t94 = fma(-t54, t93, fma(-t69, t73, s34 * t72));
     let t95 = t49 * t64;
     let t96 = t49 * t67;
     let t97 = t49 * t70;
+    let t10_f = fma(
+        dq1 * t51,
+        t75,
+        fma(dq1 * t60, t88, fma(dq2 * t49, t76, dq2 * t61 * t87)),
+    );
+    let t11_f = fma(t58 * t66, t75, fma(t57 * t61, t90, fma(t57 * t67, t76, t10_f)));
+    let t12_f = fma(t57 * t61, t94, fma(t57 * t70, t76, fma(t50, t76, t61 * t92)));
+    let t13_f = fma(
+        dq1 * t51,
+        t77,
+        fma(dq1 * t63, t88, fma(dq2 * t49, t78, dq2 * t64 * t87)),
+    );
+    let t14_f = fma(t58 * t66, t77, fma(t57 * t64, t90, fma(t57 * t67, t78, t13_f)));
+    let t15_f = fma(t57 * t64, t94, fma(t57 * t70, t78, fma(t50, t78, t64 * t92)));
+    let t16_f = fma(
+        2.0 * dq1 * t51,
+        t89,
+        fma(2.0 * dq1 * t66, t88, fma(2.0 * dq2 * t49, t90, 2.0 * dq2 * t67 * t87)),
+    );
+    let t17_f = fma(dq2 * t49, t94, fma(dq2 * t70, t87, fma(t50, t90, t67 * t92)));
+    let t18_f = fma(t57 * t70, t90, fma(dq1 * t51, t93, fma(dq1 * t69, t88, t17_f)));
     [
-        [0.0, 2.0 * t57 * t61 * t76 + 2.0 * t58 * t60 * t75, 0.0, 0.0],
+        [0.0, fma(2.0 * t58 * t60, t75, 2.0 * t57 * t61 * t76), 0.0, 0.0],
         [
             0.0,
-            t57 * t64 * t76 + t57 * t61 * t78 + t58 * t63 * t75 + t58 * t60 * t77,
+            fma(
+                t58 * t60,
+                t77,
+                fma(t58 * t63, t75, fma(t57 * t61, t78, t57 * t64 * t76)),
+            ),
             0.0,
             0.0,
         ],
+        [0.0, fma(t58 * t60, t89, t11_f), t51 * t60, t91],
+        [0.0, fma(t58 * t60, t93, fma(t58 * t69, t75, t12_f)), t91, t48 * t61],
+        [0.0, fma(2.0 * t58 * t63, t77, 2.0 * t57 * t64 * t78), 0.0, 0.0],
+        [0.0, fma(t58 * t63, t89, t14_f), t51 * t63, t95],
+        [0.0, fma(t58 * t63, t93, fma(t58 * t69, t77, t15_f)), t95, t48 * t64],
         [
             0.0,
-            dq2 * t61 * t87 + dq2 * t49 * t76 + dq1 * t60 * t88 + dq1 * t51 * t75
-                + t57 * t67 * t76 + t57 * t61 * t90 + t58 * t66 * t75 + t58 * t60 * t89,
-            t51 * t60,
-            t91,
-        ],
-        [
-            0.0,
-            t61 * t92 + t50 * t76 + t57 * t70 * t76 + t57 * t61 * t94 + t58 * t69 * t75
-                + t58 * t60 * t93,
-            t91,
-            t48 * t61,
-        ],
-        [0.0, 2.0 * t57 * t64 * t78 + 2.0 * t58 * t63 * t77, 0.0, 0.0],
-        [
-            0.0,
-            dq2 * t64 * t87 + dq2 * t49 * t78 + dq1 * t63 * t88 + dq1 * t51 * t77
-                + t57 * t67 * t78 + t57 * t64 * t90 + t58 * t66 * t77 + t58 * t63 * t89,
-            t51 * t63,
-            t95,
-        ],
-        [
-            0.0,
-            t64 * t92 + t50 * t78 + t57 * t70 * t78 + t57 * t64 * t94 + t58 * t69 * t77
-                + t58 * t63 * t93,
-            t95,
-            t48 * t64,
-        ],
-        [
-            0.0,
-            2.0 * dq2 * t67 * t87 + 2.0 * dq2 * t49 * t90 + 2.0 * dq1 * t66 * t88
-                + 2.0 * dq1 * t51 * t89 + 2.0 * t57 * t67 * t90 + 2.0 * t58 * t66 * t89,
+            fma(2.0 * t58 * t66, t89, fma(2.0 * t57 * t67, t90, t16_f)),
             2.0 * t51 * t66,
             2.0 * t96,
         ],
         [
             0.0,
-            t67 * t92 + t50 * t90 + dq2 * t70 * t87 + dq2 * t49 * t94 + dq1 * t69 * t88
-                + dq1 * t51 * t93 + t57 * t70 * t90 + t57 * t67 * t94 + t58 * t69 * t89
-                + t58 * t66 * t93,
-            t96 + t51 * t69,
-            t48 * t67 + t97,
+            fma(t58 * t66, t93, fma(t58 * t69, t89, fma(t57 * t67, t94, t18_f))),
+            fma(t51, t69, t96),
+            fma(t48, t67, t97),
         ],
         [
             0.0,
-            2.0 * t70 * t92 + 2.0 * t50 * t94 + 2.0 * t57 * t70 * t94
-                + 2.0 * t58 * t69 * t93,
+            fma(
+                2.0 * t58 * t69,
+                t93,
+                fma(2.0 * t57 * t70, t94, fma(2.0 * t50, t94, 2.0 * t70 * t92)),
+            ),
             2.0 * t97,
             2.0 * t48 * t70,
         ],
@@ -1117,20 +2186,24 @@ pub fn dynamics_jacobian(
     let t2 = q2.cos();
     let t3 = q2.sin();
     let t4 = p.a2y * p.a2y * t2;
-    let t5 = t2 + p.a2y * p.a2y - t4;
-    let t6 = p.a2y * p.a2z - p.a2y * p.a2z * t2;
+    let t5 = fma(p.a2y, p.a2y, t2) - t4;
+    let t6 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
     let t7 = p.o2x * p.a2y * p.a2z * t1 * t2;
     let t8 = p.o2x * p.a2z * t0 * t3;
     let t9 = p.o2z * p.a2y * p.a2y * t2;
     let t10 = p.o2z * t2;
-    let t11 = p.o2x * p.a2y * p.a2z * t1 - t7 - t8 + p.o2z * p.a2y * p.a2y - t9 + t10;
+    let t11 = fma(p.o2z * p.a2y, p.a2y, fma(p.o2x * p.a2y * p.a2z, t1, -t7) - t8) - t9
+        + t10;
     let t12 = p.o2x * p.a2y * t0 * t3;
     let t13 = p.o2x * p.a2z * p.a2z * t1 * t2;
     let t14 = p.o2x * t1 * t2;
     let t15 = p.o2z * p.a2y * p.a2z * t2;
-    let t16 = p.c2z + t12 + p.o2x * p.a2z * p.a2z * t1 - t13 + t14
-        + p.o2z * p.a2y * p.a2z - t15;
-    let t17 = t5 * t16 - t6 * t11;
+    let t16 = fma(
+        p.o2z * p.a2y,
+        p.a2z,
+        fma(p.o2x * p.a2z * p.a2z, t1, p.c2z + t12) - t13 + t14,
+    ) - t15;
+    let t17 = fma(-t6, t11, t5 * t16);
     let t18 = p.o2x * p.a2y * p.a2z * t0 * t2;
     let t19 = p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t3;
     let t20 = p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3;
@@ -1138,7 +2211,7 @@ pub fn dynamics_jacobian(
     let t22 = p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t3;
     let t23 = p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3;
     let t24 = p.a2z * p.c2z * t3;
-    let t25 = t18 - p.o2x * p.a2y * p.a2z * t0 + t19 - t20 - t21 + t22 - t23 - t24;
+    let t25 = fma(-p.o2x * p.a2y * p.a2z, t0, t18) + t19 - t20 - t21 + t22 - t23 - t24;
     let t26 = p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t3;
     let t27 = p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3;
     let t28 = p.o2x * p.a2y * t1 * t2 * t3;
@@ -1148,88 +2221,204 @@ pub fn dynamics_jacobian(
     let t32 = p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3;
     let t33 = p.o2x * p.a2z * p.a2z * t0 * t3 * t3;
     let t34 = p.o2x * t0 * t3 * t3;
-    let t35 = t27 - t26 + t28 + p.o2x * p.a2y * p.a2y * t0 - t29 - t30 - t31 + t32 - t33
-        - p.o2x * t0 + t34;
+    let t35 = fma(
+        -p.o2x,
+        t0,
+        fma(p.o2x * p.a2y * p.a2y, t0, t27 - t26 + t28) - t29 - t30 - t31 + t32 - t33,
+    ) + t34;
     let t36 = p.a2z * p.a2z * p.i2xx * t3 * t3;
-    let t37 = p.a2y * p.m2 * p.c2z * t17 + p.a2y * p.i2yy * t5 + p.a2z * p.i2zz * t6;
-    let t38 = p.a2y * p.a2y * t3 - t3;
-    let t39 = p.o2x * p.a2y * t0 * t2 + p.o2x * p.a2z * p.a2z * t1 * t3 - p.o2x * t1 * t3
-        + p.o2z * p.a2y * p.a2z * t3;
-    let t40 = p.o2x * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t0 * t2
-        + p.o2z * p.a2y * p.a2y * t3 - p.o2z * t3;
-    let t41 = t16 * t38 + t5 * t39 - p.a2y * p.a2z * t3 * t11 - t6 * t40;
-    let t42 = p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2
-        - p.o2x * p.a2y * p.a2z * t0 * t3 - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3 * t3
-        - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 + p.o2x * p.a2z * t1 * t3 * t3
-        - p.o2x * p.a2z * t1 * t2 * t2 - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3 * t3
-        + p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t2
-        - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 - p.a2z * p.c2z * t2;
-    let t43 = p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3
-        - p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t2
-        + p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 - p.o2x * p.a2y * t1 * t3 * t3
-        + p.o2x * p.a2y * t1 * t2 * t2 + p.o2x * p.a2y * p.a2y * t0 * t3
-        - 2.0 * p.o2x * p.a2y * p.a2y * t0 * t2 * t3
-        + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 * t3
-        - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t2
-        + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2
-        - 2.0 * p.o2x * p.a2z * p.a2z * t0 * t2 * t3 + 2.0 * p.o2x * t0 * t2 * t3;
-    let t44 = p.m2 * (2.0 * t17 * t41 + 2.0 * t25 * t42 + 2.0 * t35 * t43);
+    let t37 = fma(
+        p.a2z * p.i2zz,
+        t6,
+        fma(p.a2y * p.i2yy, t5, p.a2y * p.m2 * p.c2z * t17),
+    );
+    let t38 = fma(p.a2y * p.a2y, t3, -t3);
+    let t39 = fma(
+        p.o2z * p.a2y * p.a2z,
+        t3,
+        fma(
+            -p.o2x * t1,
+            t3,
+            fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
+        ),
+    );
+    let t40 = fma(
+        -p.o2z,
+        t3,
+        fma(
+            p.o2z * p.a2y * p.a2y,
+            t3,
+            fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
+        ),
+    );
+    let t41 = fma(-t6, t40, fma(-p.a2y * p.a2z * t3, t11, fma(t5, t39, t16 * t38)));
+    let t0_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t2,
+        fma(
+            -p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3,
+            t3,
+            fma(
+                -p.o2x * p.a2y * p.a2z * t0,
+                t3,
+                p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2,
+            ),
+        ),
+    );
+    let t1_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3,
+        t3,
+        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t0_f)),
+    );
+    let t42 = fma(
+        -p.a2z * p.c2z,
+        t2,
+        fma(
+            -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+            t2,
+            fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t1_f),
+        ),
+    );
+    let t2_f = fma(
+        -p.o2x * p.a2y * t1 * t3,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2z * p.a2z * t1,
+            t2,
+            fma(
+                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
+                t2,
+                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3,
+            ),
+        ),
+    );
+    let t3_f = fma(
+        -2.0 * p.o2x * p.a2y * p.a2y * t0 * t2,
+        t3,
+        fma(p.o2x * p.a2y * p.a2y * t0, t3, fma(p.o2x * p.a2y * t1 * t2, t2, t2_f)),
+    );
+    let t4_f = fma(
+        p.o2x * p.a2y * p.a2y * p.a2y * t1,
+        t2,
+        fma(
+            -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+            t2,
+            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3, t3, t3_f),
+        ),
+    );
+    let t43 = fma(
+        2.0 * p.o2x * t0 * t2,
+        t3,
+        fma(-2.0 * p.o2x * p.a2z * p.a2z * t0 * t2, t3, t4_f),
+    );
+    let t44 = p.m2 * fma(2.0 * t35, t43, fma(2.0 * t25, t42, 2.0 * t17 * t41));
     let t45 = p.a2z * p.a2z * p.i2xx * t2 * t3;
     let t46 = p.i2yy * t5 * t38;
     let t47 = p.a2y * p.a2z * p.i2zz * t3 * t6;
-    let t48 = p.a2y * p.m2 * p.c2z * t41 + p.a2y * p.i2yy * t38
-        + p.a2y * p.a2z * p.a2z * p.i2zz * t3;
-    let t49 = 0.5 * t44 + t45 + t46 + t47;
+    let t48 = fma(
+        p.a2y * p.a2z * p.a2z * p.i2zz,
+        t3,
+        fma(p.a2y * p.i2yy, t38, p.a2y * p.m2 * p.c2z * t41),
+    );
+    let t49 = fma(0.5, t44, t45) + t46 + t47;
     let t50 = dq1 * t49;
     let t51 = dq2 * t48;
     let t52 = -0.5 * t44 - t45 - t46 - t47;
-    let t53 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t17 * t17 + t25 * t25 + t35 * t35)
-        + t36 + p.i2yy * t5 * t5 + p.i2zz * t6 * t6;
+    let t5_f = fma(
+        p.i2yy * t5,
+        t5,
+        fma(
+            p.m2,
+            fma(t35, t35, fma(t25, t25, t17 * t17)),
+            fma(p.m1 * p.c1x, p.c1x, p.i1zz),
+        ) + t36,
+    );
+    let t53 = fma(p.i2zz * t6, t6, t5_f);
     let t54 = 1.0 / t53;
     let t55 = t37 * t54;
-    let t56 = p.a2z * p.a2z * p.i2zz + p.a2y * p.a2y * (p.i2yy + p.m2 * p.c2z * p.c2z)
-        - t53 * t55 * t55;
+    let t56 = fma(
+        -t53 * t55,
+        t55,
+        fma(p.a2y * p.a2y, fma(p.m2 * p.c2z, p.c2z, p.i2yy), p.a2z * p.a2z * p.i2zz),
+    );
     let t57 = 1.0 / t56;
     let t58 = t57 * (-t55);
-    let t59 = u[0] - dq1 * dq2 * t49 - dq2 * (t50 + t51);
-    let t60 = u[1] - p.g * p.a2y * p.a2z * p.m2 * p.c2z * t3 - dq1 * dq1 * t52
-        - t55 * t59;
-    let t61 = t44 + 2.0 * t45 + 2.0 * t46 + 2.0 * t47;
+    let t59 = fma(-dq2, t50 + t51, fma(-dq1 * dq2, t49, u[0]));
+    let t60 = fma(
+        -t55,
+        t59,
+        fma(-dq1 * dq1, t52, fma(-p.g * p.a2y * p.a2z * p.m2 * p.c2z, t3, u[1])),
+    );
+    let t61 = fma(2.0, t47, fma(2.0, t46, fma(2.0, t45, t44)));
     let t62 = -t61 / (t53 * t53);
-    let t63 = t48 * t54 + t37 * t62;
+    let t63 = fma(t37, t62, t48 * t54);
     let t64 = t4 - t2;
-    let t65 = 2.0 * t38 * t39 + t16 * t64 + t5 * (t13 - t12 - t14 + t15)
-        - p.a2y * p.a2z * t2 * t11 - 2.0 * p.a2y * p.a2z * t3 * t40
-        - t6 * (t7 + t8 + t9 - t10);
+    let t6_f = fma(
+        -p.a2y * p.a2z * t2,
+        t11,
+        fma(t5, t13 - t12 - t14 + t15, fma(t16, t64, 2.0 * t38 * t39)),
+    );
+    let t65 = fma(-t6, t7 + t8 + t9 - t10, fma(-2.0 * p.a2y * p.a2z * t3, t40, t6_f));
+    let t7_f = fma(2.0, t30, fma(-4.0, t28, fma(4.0, t26, -t27)) + t29);
+    let t8_f = fma(-2.0, t34, fma(2.0, t33, fma(4.0, t31, t7_f) - t32));
+    let t9_f = fma(
+        2.0 * t25,
+        fma(-4.0, t22, fma(4.0, t21, fma(-4.0, t19, t20 - t18))) + t23 + t24,
+        fma(2.0 * t42, t42, fma(2.0 * t17, t65, 2.0 * t41 * t41)),
+    );
     let t66 = p.m2
-        * (2.0 * t41 * t41 + 2.0 * t17 * t65 + 2.0 * t42 * t42
-            + 2.0 * t25 * (t20 - t18 - 4.0 * t19 + 4.0 * t21 - 4.0 * t22 + t23 + t24)
-            + 2.0 * t43 * t43
-            + 2.0 * t35
-                * (4.0 * t26 - t27 - 4.0 * t28 + t29 + 2.0 * t30 + 4.0 * t31 - t32
-                    + 2.0 * t33 - 2.0 * t34 - 2.0 * p.o2x * p.a2y * p.a2y * t0 * t2 * t2
-                    - 2.0 * p.o2x * p.a2z * p.a2z * t0 * t2 * t2
-                    + 2.0 * p.o2x * t0 * t2 * t2));
+        * fma(
+            2.0 * t35,
+            fma(
+                2.0 * p.o2x * t0 * t2,
+                t2,
+                fma(
+                    -2.0 * p.o2x * p.a2z * p.a2z * t0 * t2,
+                    t2,
+                    fma(-2.0 * p.o2x * p.a2y * p.a2y * t0 * t2, t2, t8_f),
+                ),
+            ),
+            fma(2.0 * t43, t43, t9_f),
+        );
     let t67 = p.a2z * p.a2z * p.i2xx * t2 * t2;
     let t68 = p.i2yy * t38 * t38;
     let t69 = p.i2yy * t5 * t64;
     let t70 = p.a2y * p.a2z * p.i2zz * t2 * t6;
     let t71 = p.a2y * p.a2y * p.a2z * p.a2z * p.i2zz * t3 * t3;
-    let t72 = 0.5 * t66 - t36 + t67 + t68 + t69 + t70 + t71;
-    let t73 = -dq1 * dq2 * t72
-        - dq2
-            * (dq1 * t72
-                + dq2
-                    * (p.a2y * p.m2 * p.c2z * t65 + p.a2y * p.i2yy * t64
-                        + p.a2y * p.a2z * p.a2z * p.i2zz * t2));
-    let t74 = t60 * (-(-t55 * t55 * t61 - 2.0 * t53 * t55 * t63) / (t56 * t56))
-        + t57
-            * (-p.g * p.a2y * p.a2z * p.m2 * p.c2z * t2
-                - dq1 * dq1 * (t36 - 0.5 * t66 - t67 - t68 - t69 - t70 - t71) - t59 * t63
-                - t55 * t73);
+    let t72 = fma(0.5, t66, -t36) + t67 + t68 + t69 + t70 + t71;
+    let t73 = fma(
+        -dq2,
+        fma(
+            dq2,
+            fma(
+                p.a2y * p.a2z * p.a2z * p.i2zz,
+                t2,
+                fma(p.a2y * p.i2yy, t64, p.a2y * p.m2 * p.c2z * t65),
+            ),
+            dq1 * t72,
+        ),
+        -dq1 * dq2 * t72,
+    );
+    let t74 = fma(
+        t57,
+        fma(
+            -t55,
+            t73,
+            fma(
+                -t59,
+                t63,
+                fma(
+                    -dq1 * dq1,
+                    fma(-0.5, t66, t36) - t67 - t68 - t69 - t70 - t71,
+                    -p.g * p.a2y * p.a2z * p.m2 * p.c2z * t2,
+                ),
+            ),
+        ),
+        t60 * (-fma(-2.0 * t53 * t55, t63, -t55 * t55 * t61) / (t56 * t56)),
+    );
     let t75 = -2.0 * dq2 * t49;
-    let t76 = t57 * (-2.0 * dq1 * t52 - t55 * t75);
-    let t77 = -2.0 * t50 - 2.0 * t51;
+    let t76 = t57 * fma(-t55, t75, -2.0 * dq1 * t52);
+    let t77 = fma(-2.0, t51, -2.0 * t50);
     let t78 = t57 * (-t55 * t77);
     (
         [
@@ -1237,13 +2426,13 @@ pub fn dynamics_jacobian(
             [0.0, 0.0, 0.0, 1.0],
             [
                 0.0,
-                t59 * t62 + t54 * t73 - (t57 * t60) * t63 - t55 * t74,
-                t54 * t75 - t55 * t76,
-                t54 * t77 - t55 * t78,
+                fma(-t55, t74, fma(-t57 * t60, t63, fma(t54, t73, t59 * t62))),
+                fma(-t55, t76, t54 * t75),
+                fma(-t55, t78, t54 * t77),
             ],
             [0.0, t74, t76, t78],
         ],
-        [[0.0, 0.0], [0.0, 0.0], [t54 - t55 * t58, -t55 * t57], [t58, t57]],
+        [[0.0, 0.0], [0.0, 0.0], [fma(-t55, t58, t54), -t55 * t57], [t58, t57]],
     )
 }
 /// ∂u/∂x of `control` (eq. 33), with x_ref and S held fixed.
@@ -1268,94 +2457,245 @@ pub fn control_jacobian(
     let t1 = p.yaw2.sin();
     let t2 = q2.cos();
     let t3 = q2.sin();
-    let t4 = t2 + p.a2y * p.a2y - p.a2y * p.a2y * t2;
-    let t5 = p.a2y * p.a2z - p.a2y * p.a2z * t2;
-    let t6 = p.o2x * p.a2y * p.a2z * t1 - p.o2x * p.a2y * p.a2z * t1 * t2
-        - p.o2x * p.a2z * t0 * t3 + p.o2z * p.a2y * p.a2y - p.o2z * p.a2y * p.a2y * t2
-        + p.o2z * t2;
-    let t7 = p.c2z + p.o2x * p.a2y * t0 * t3 + p.o2x * p.a2z * p.a2z * t1
-        - p.o2x * p.a2z * p.a2z * t1 * t2 + p.o2x * t1 * t2 + p.o2z * p.a2y * p.a2z
-        - p.o2z * p.a2y * p.a2z * t2;
-    let t8 = t4 * t7 - t5 * t6;
-    let t9 = p.o2x * p.a2y * p.a2z * t0 * t2 - p.o2x * p.a2y * p.a2z * t0
-        + p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t3
-        - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t1 * t2 * t3
-        + p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t3
-        - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3 - p.a2z * p.c2z * t3;
-    let t10 = p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3
-        - p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t3 + p.o2x * p.a2y * t1 * t2 * t3
-        + p.o2x * p.a2y * p.a2y * t0 - p.o2x * p.a2y * p.a2y * t0 * t2
-        - p.o2x * p.a2y * p.a2y * t0 * t3 * t3
-        - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t3
-        + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 - p.o2x * p.a2z * p.a2z * t0 * t3 * t3
-        - p.o2x * t0 + p.o2x * t0 * t3 * t3;
-    let t11 = p.a2y * p.m2 * p.c2z * t8 + p.a2y * p.i2yy * t4 + p.a2z * p.i2zz * t5;
-    let t12 = p.a2y * p.a2y * t3 - t3;
-    let t13 = t7 * t12
-        + t4
-            * (p.o2x * p.a2y * t0 * t2 + p.o2x * p.a2z * p.a2z * t1 * t3
-                - p.o2x * t1 * t3 + p.o2z * p.a2y * p.a2z * t3) - p.a2y * p.a2z * t3 * t6
-        - t5
-            * (p.o2x * p.a2y * p.a2z * t1 * t3 - p.o2x * p.a2z * t0 * t2
-                + p.o2z * p.a2y * p.a2y * t3 - p.o2z * t3);
-    let t14 = p.i1zz + p.m1 * p.c1x * p.c1x + p.m2 * (t8 * t8 + t9 * t9 + t10 * t10)
-        + p.a2z * p.a2z * p.i2xx * t3 * t3 + p.i2yy * t4 * t4 + p.i2zz * t5 * t5;
+    let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
+    let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
+    let t0_f = fma(
+        p.o2z * p.a2y,
+        p.a2y,
+        fma(
+            -p.o2x * p.a2z * t0,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z * t1, t2, p.o2x * p.a2y * p.a2z * t1),
+        ),
+    );
+    let t6 = fma(p.o2z, t2, fma(-p.o2z * p.a2y * p.a2y, t2, t0_f));
+    let t1_f = fma(
+        -p.o2x * p.a2z * p.a2z * t1,
+        t2,
+        fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
+    );
+    let t7 = fma(
+        -p.o2z * p.a2y * p.a2z,
+        t2,
+        fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t1_f)),
+    );
+    let t8 = fma(-t5, t6, t4 * t7);
+    let t2_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z, t0, p.o2x * p.a2y * p.a2z * t0 * t2),
+        ),
+    );
+    let t3_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
+        ),
+    );
+    let t9 = fma(-p.a2z * p.c2z, t3, t3_f);
+    let t4_f = fma(
+        p.o2x * p.a2y * p.a2y,
+        t0,
+        fma(
+            p.o2x * p.a2y * t1 * t2,
+            t3,
+            fma(
+                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
+                t3,
+                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3,
+            ),
+        ),
+    );
+    let t5_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+        t3,
+        fma(
+            -p.o2x * p.a2y * p.a2y * t0 * t3,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2y * t0, t2, t4_f),
+        ),
+    );
+    let t6_f = fma(
+        -p.o2x,
+        t0,
+        fma(
+            -p.o2x * p.a2z * p.a2z * t0 * t3,
+            t3,
+            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1, t3, t5_f),
+        ),
+    );
+    let t10 = fma(p.o2x * t0 * t3, t3, t6_f);
+    let t11 = fma(
+        p.a2z * p.i2zz,
+        t5,
+        fma(p.a2y * p.i2yy, t4, p.a2y * p.m2 * p.c2z * t8),
+    );
+    let t12 = fma(p.a2y * p.a2y, t3, -t3);
+    let t13 = fma(
+        -t5,
+        fma(
+            -p.o2z,
+            t3,
+            fma(
+                p.o2z * p.a2y * p.a2y,
+                t3,
+                fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
+            ),
+        ),
+        fma(
+            -p.a2y * p.a2z * t3,
+            t6,
+            fma(
+                t4,
+                fma(
+                    p.o2z * p.a2y * p.a2z,
+                    t3,
+                    fma(
+                        -p.o2x * t1,
+                        t3,
+                        fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
+                    ),
+                ),
+                t7 * t12,
+            ),
+        ),
+    );
+    let t7_f = fma(
+        p.a2z * p.a2z * p.i2xx * t3,
+        t3,
+        fma(p.m2, fma(t10, t10, fma(t9, t9, t8 * t8)), fma(p.m1 * p.c1x, p.c1x, p.i1zz)),
+    );
+    let t14 = fma(p.i2zz * t5, t5, fma(p.i2yy * t4, t4, t7_f));
     let t15 = 1.0 / t14;
     let t16 = t11 * t15;
-    let t17 = p.a2z * p.a2z * p.i2zz + p.a2y * p.a2y * (p.i2yy + p.m2 * p.c2z * p.c2z)
-        - t14 * t16 * t16;
+    let t17 = fma(
+        -t14 * t16,
+        t16,
+        fma(p.a2y * p.a2y, fma(p.m2 * p.c2z, p.c2z, p.i2yy), p.a2z * p.a2z * p.i2zz),
+    );
     let t18 = 1.0 / t17;
     let t19 = 1.0 / p.r_weight[0];
     let t20 = 1.0 / p.r_weight[1];
-    let t21 = t18 * (s14 - s13 * t16);
-    let t22 = t18 * (s34 - s33 * t16);
-    let t23 = t18 * (s44 - s34 * t16);
+    let t21 = t18 * fma(-s13, t16, s14);
+    let t22 = t18 * fma(-s33, t16, s34);
+    let t23 = t18 * fma(-s34, t16, s44);
     let t24 = q1 - x_ref[0];
     let t25 = q2 - x_ref[1];
     let t26 = dq1 - x_ref[2];
     let t27 = dq2 - x_ref[3];
-    let t28 = s13 * t24 + s23 * t25 + s33 * t26 + s34 * t27;
-    let t29 = s14 * t24 + s24 * t25 + s34 * t26 + s44 * t27 - t16 * t28;
-    let t30 = p.m2
-        * (2.0 * t8 * t13
-            + 2.0 * t9
-                * (p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2
-                    - p.o2x * p.a2y * p.a2z * t0 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2
-                    + p.o2x * p.a2z * t1 * t3 * t3 - p.o2x * p.a2z * t1 * t2 * t2
-                    - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3 * t3
-                    + p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t2
-                    - p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 - p.a2z * p.c2z * t2)
-            + 2.0 * t10
-                * (p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3
-                    - p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t2
-                    + p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2
-                    - p.o2x * p.a2y * t1 * t3 * t3 + p.o2x * p.a2y * t1 * t2 * t2
-                    + p.o2x * p.a2y * p.a2y * t0 * t3
-                    - 2.0 * p.o2x * p.a2y * p.a2y * t0 * t2 * t3
-                    + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3 * t3
-                    - p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t2
-                    + p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2
-                    - 2.0 * p.o2x * p.a2z * p.a2z * t0 * t2 * t3
-                    + 2.0 * p.o2x * t0 * t2 * t3))
-        + 2.0 * p.a2z * p.a2z * p.i2xx * t2 * t3 + 2.0 * p.i2yy * t4 * t12
-        + 2.0 * p.a2y * p.a2z * p.i2zz * t3 * t5;
+    let t28 = fma(s34, t27, fma(s33, t26, fma(s23, t25, s13 * t24)));
+    let t8_f = fma(s44, t27, fma(s34, t26, fma(s24, t25, s14 * t24)));
+    let t29 = fma(-t16, t28, t8_f);
+    let t9_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t2,
+        fma(
+            -p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3,
+            t3,
+            fma(
+                -p.o2x * p.a2y * p.a2z * t0,
+                t3,
+                p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2,
+            ),
+        ),
+    );
+    let t10_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3,
+        t3,
+        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t9_f)),
+    );
+    let t11_f = fma(
+        -p.o2x * p.a2y * t1 * t3,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2z * p.a2z * t1,
+            t2,
+            fma(
+                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
+                t2,
+                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3,
+            ),
+        ),
+    );
+    let t12_f = fma(
+        -2.0 * p.o2x * p.a2y * p.a2y * t0 * t2,
+        t3,
+        fma(p.o2x * p.a2y * p.a2y * t0, t3, fma(p.o2x * p.a2y * t1 * t2, t2, t11_f)),
+    );
+    let t13_f = fma(
+        p.o2x * p.a2y * p.a2y * p.a2y * t1,
+        t2,
+        fma(
+            -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+            t2,
+            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3, t3, t12_f),
+        ),
+    );
+    let t30 = fma(
+        2.0 * p.a2y * p.a2z * p.i2zz * t3,
+        t5,
+        fma(
+            2.0 * p.i2yy * t4,
+            t12,
+            fma(
+                2.0 * p.a2z * p.a2z * p.i2xx * t2,
+                t3,
+                p.m2
+                    * fma(
+                        2.0 * t10,
+                        fma(
+                            2.0 * p.o2x * t0 * t2,
+                            t3,
+                            fma(-2.0 * p.o2x * p.a2z * p.a2z * t0 * t2, t3, t13_f),
+                        ),
+                        fma(
+                            2.0 * t9,
+                            fma(
+                                -p.a2z * p.c2z,
+                                t2,
+                                fma(
+                                    -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+                                    t2,
+                                    fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t10_f),
+                                ),
+                            ),
+                            2.0 * t8 * t13,
+                        ),
+                    ),
+            ),
+        ),
+    );
     let t31 = -t30 / (t14 * t14);
-    let t32 = (p.a2y * p.m2 * p.c2z * t13 + p.a2y * p.i2yy * t12
-        + p.a2y * p.a2z * p.a2z * p.i2zz * t3) * t15 + t11 * t31;
-    let t33 = t29 * (-(-t16 * t16 * t30 - 2.0 * t14 * t16 * t32) / (t17 * t17))
-        + t18 * (s24 - s23 * t16 - t28 * t32);
+    let t32 = fma(
+        t11,
+        t31,
+        fma(
+            p.a2y * p.a2z * p.a2z * p.i2zz,
+            t3,
+            fma(p.a2y * p.i2yy, t12, p.a2y * p.m2 * p.c2z * t13),
+        ) * t15,
+    );
+    let t33 = fma(
+        t18,
+        fma(-t28, t32, fma(-s23, t16, s24)),
+        t29 * (-fma(-2.0 * t14 * t16, t32, -t16 * t16 * t30) / (t17 * t17)),
+    );
     [
         [
-            -t19 * (s13 * t15 - t16 * t21),
-            -t19 * (s23 * t15 + t28 * t31 - (t18 * t29) * t32 - t16 * t33),
-            -t19 * (s33 * t15 - t16 * t22),
-            -t19 * (s34 * t15 - t16 * t23),
+            -t19 * fma(-t16, t21, s13 * t15),
+            -t19 * fma(-t16, t33, fma(-t18 * t29, t32, fma(t28, t31, s23 * t15))),
+            -t19 * fma(-t16, t22, s33 * t15),
+            -t19 * fma(-t16, t23, s34 * t15),
         ],
         [
             -t20 * t21,
-            p.g * p.a2y * p.a2z * p.m2 * p.c2z * t2 - t20 * t33,
+            fma(-t20, t33, p.g * p.a2y * p.a2z * p.m2 * p.c2z * t2),
             -t20 * t22,
             -t20 * t23,
         ],
@@ -1396,4 +2736,13 @@ pub fn unpack(s: &[f64; RICCATI]) -> [[f64; STATE]; STATE] {
         [s[2], s[5], s[7], s[8]],
         [s[3], s[6], s[8], s[9]],
     ]
+}
+/// `a·b + c`: one fused multiply-add (`f64::mul_add`) where the target
+/// has FMA (`-C target-cpu=native` on current x86-64; every aarch64),
+/// else `a * b + c` with its two roundings.
+#[inline(always)]
+#[allow(dead_code)]
+fn fma(a: f64, b: f64, c: f64) -> f64 {
+    #[cfg(any(target_feature = "fma", target_arch = "aarch64"))] { a.mul_add(b, c) }
+    #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))] { a * b + c }
 }

@@ -198,21 +198,21 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let t30 = t9 * t9;
     let t31 = p.i6zz * t9 * t9;
     let t32 = 1.0 - t30;
-    let t33 = p.i5xx - p.i5yy - p.i6yy + t31 + p.i6xx * t32;
+    let t33 = fma(p.i6xx, t32, p.i5xx - p.i5yy - p.i6yy + t31);
     let t34 = t7 * t7 * t33;
-    let t35 = 2.0 * t30 - 1.0;
+    let t35 = fma(2.0, t30, -1.0);
     let t36 = p.i6xx * t35;
-    let t37 = 1.0 - 2.0 * t30;
+    let t37 = fma(-2.0, t30, 1.0);
     let t38 = p.i6zz * t37;
     let t39 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t29 + t34 + t36 + t38;
     let t40 = t5 * t39;
     let t41 = p.i6zz - p.i6xx;
     let t42 = t4 * t6 * t8 * t9 * t41;
     let t43 = p.o4z * p.o6z * p.m6;
-    let t44 = t40 + 2.0 * t42 + t43;
+    let t44 = fma(2.0, t42, t40) + t43;
     let t45 = p.i6xx - p.i6zz;
-    let t46 = t4 * t39 + 2.0 * t5 * t6 * t8 * t9 * t45;
-    let t47 = p.i5yy - p.i5xx + p.i6yy - t31 + p.i6xx * (t30 - 1.0);
+    let t46 = fma(2.0 * t5 * t6 * t8 * t9, t45, t4 * t39);
+    let t47 = fma(p.i6xx, t30 - 1.0, p.i5yy - p.i5xx + p.i6yy - t31);
     let t48 = t7 * t7 * t47;
     let t49 = p.i6xx * t37;
     let t50 = p.i6zz * t35;
@@ -222,9 +222,9 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let t54 = -p.m4 - p.m5 - p.m6;
     let t55 = p.o4z * p.o4z * t54;
     let t56 = p.m3 * p.c3z;
-    let t57 = p.o4z * t54 - t56;
+    let t57 = fma(p.o4z, t54, -t56);
     let t58 = p.o4z * p.o6z * p.m6 * t4;
-    let t59 = t6 * t8 * t9 * t41 + t58;
+    let t59 = fma(t6 * t8 * t9, t41, t58);
     let t60 = p.m4 + p.m5 + p.m6;
     let t61 = p.o4z * t60;
     let t62 = p.o4z * p.o4z * t60;
@@ -238,99 +238,194 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let t70 = p.o3z * t66;
     let t71 = p.i6zz * t32;
     let t72 = -p.o2y - p.o3y - p.o5y;
-    let t73 = p.o4z * (t69 + p.o2y * t60 + p.o3y * t60)
-        + t7 * (t4 * t6 * t33 + t5 * t8 * t9 * t41) + p.o6z * p.m6 * t5 * t72
-        + p.m3 * p.c3z * (p.o2y + p.o3y);
+    let t73 = fma(
+        p.m3 * p.c3z,
+        p.o2y + p.o3y,
+        fma(
+            p.o6z * p.m6 * t5,
+            t72,
+            fma(
+                t7,
+                fma(t5 * t8 * t9, t41, t4 * t6 * t33),
+                p.o4z * fma(p.o3y, t60, fma(p.o2y, t60, t69)),
+            ),
+        ),
+    );
     let t74 = t2 * t73;
-    let t75 = t3 * (t7 * (t5 * t6 * t47 + t4 * t8 * t9 * t41) + p.o6z * p.m6 * t4 * t72);
+    let t75 = t3
+        * fma(p.o6z * p.m6 * t4, t72, t7 * fma(t4 * t8 * t9, t41, t5 * t6 * t47));
     let t76 = t0
-        * (t3 * t73
-            + t2
-                * (t7 * (t5 * t6 * t33 + t4 * t8 * t9 * t45) + p.o6z * p.m6 * t4 * t16));
-    let t77 = t1 * (t74 + t75 + p.o3z * (t67 + t69 + p.o2y * t66) + p.o2y * p.m2 * p.c2z)
-        + t76;
-    let t78 = t76 + t1 * (t74 + t75);
-    let t79 = t0 * t15 + t1 * (t10 + t11);
+        * fma(
+            t2,
+            fma(p.o6z * p.m6 * t4, t16, t7 * fma(t4 * t8 * t9, t45, t5 * t6 * t33)),
+            t3 * t73,
+        );
+    let t77 = fma(
+        t1,
+        fma(p.o2y * p.m2, p.c2z, fma(p.o3z, fma(p.o2y, t66, t67 + t69), t74 + t75)),
+        t76,
+    );
+    let t78 = fma(t1, t74 + t75, t76);
+    let t79 = fma(t1, t10 + t11, t0 * t15);
     let t80 = p.i6zz * t79;
-    let t81 = t7
-        * (t6
-            * (t0 * (t2 * t5 * t33 + t3 * t4 * t33)
-                + t1 * (t2 * t4 * t33 + t3 * t5 * t47))
-            + t8 * t9 * (p.i6xx * (t1 * t12 + t0 * (t13 - t14)) + t80))
-        + p.o6z * p.m6
-            * (t0 * (t2 * t4 * t16 + t3 * t5 * t72)
-                + t1 * (t2 * t5 * t72 + t3 * t4 * t72));
+    let t81 = fma(
+        p.o6z * p.m6,
+        fma(t1, fma(t3 * t4, t72, t2 * t5 * t72), t0 * fma(t3 * t5, t72, t2 * t4 * t16)),
+        t7
+            * fma(
+                t8 * t9,
+                fma(p.i6xx, fma(t0, t13 - t14, t1 * t12), t80),
+                t6
+                    * fma(
+                        t1,
+                        fma(t3 * t5, t47, t2 * t4 * t33),
+                        t0 * fma(t3 * t4, t33, t2 * t5 * t33),
+                    ),
+            ),
+    );
     let t82 = t17 + t18;
     let t83 = t20 - t21;
-    let t84 = t80
-        + t9
-            * (p.i6xx * (t0 * (t2 * t19 + t3 * t22) + t1 * (t2 * t22 + t3 * t82))
-                + p.i6zz * (t0 * (t2 * t82 + t3 * t83) + t1 * (t3 * t19 + t2 * t83)))
-        + p.i5zz * t79;
-    let t85 = p.i6yy * t7 * (t0 * t12 + t1 * t15);
+    let t84 = fma(
+        p.i5zz,
+        t79,
+        fma(
+            t9,
+            fma(
+                p.i6zz,
+                fma(t1, fma(t2, t83, t3 * t19), t0 * fma(t3, t83, t2 * t82)),
+                p.i6xx * fma(t1, fma(t3, t82, t2 * t22), t0 * fma(t3, t22, t2 * t19)),
+            ),
+            t80,
+        ),
+    );
+    let t85 = p.i6yy * t7 * fma(t1, t15, t0 * t12);
     let t86 = p.o6z * p.m6 * t5;
-    let t87 = p.o4z * (t61 - 2.0 * t86);
-    let t88 = p.i3yy + p.i4yy + p.i5yy + p.i6yy + t25 + t29 + t34
-        + p.o4z * (t61 - 2.0 * t86 + p.o3z * t2 * t60)
-        + p.o3z * (p.o6z * p.m6 * t12 + p.m3 * p.c3z * t2);
-    let t89 = p.i4yy + p.i5yy + p.i6yy + t34
-        + p.o6z * p.m6 * (p.o6z - t26 + p.o3z * t12);
+    let t87 = p.o4z * fma(-2.0, t86, t61);
+    let t88 = fma(
+        p.o3z,
+        fma(p.m3 * p.c3z, t2, p.o6z * p.m6 * t12),
+        fma(
+            p.o4z,
+            fma(p.o3z * t2, t60, fma(-2.0, t86, t61)),
+            p.i3yy + p.i4yy + p.i5yy + p.i6yy + t25 + t29 + t34,
+        ),
+    );
+    let t89 = fma(
+        p.o6z * p.m6,
+        fma(p.o3z, t12, p.o6z - t26),
+        p.i4yy + p.i5yy + p.i6yy + t34,
+    );
     let t90 = t7 * t8 * t9 * t41;
-    let t91 = p.i4yy + p.i5yy + p.i6yy + t34 + p.o6z * p.m6 * (p.o6z - t26);
+    let t91 = fma(p.o6z * p.m6, p.o6z - t26, p.i4yy + p.i5yy + p.i6yy + t34);
+    let t0_f = fma(
+        t5,
+        fma(2.0, t64, fma(2.0, t53, t52)),
+        fma(
+            t3,
+            fma(
+                2.0 * t2,
+                fma(
+                    t5,
+                    fma(2.0 * t5 * t6 * t8 * t9, t41, t4 * t51),
+                    fma(t6 * t8 * t9, t45, -t58),
+                ),
+                fma(
+                    -2.0,
+                    t63,
+                    t3
+                        * fma(
+                            2.0 * t5,
+                            t44,
+                            p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t25
+                                + t29 + t48 + t49 + t50 + t55,
+                        ),
+                ),
+            ),
+            fma(
+                t1,
+                fma(
+                    2.0 * t0,
+                    fma(
+                        t6 * t8 * t9,
+                        fma(p.i6zz, fma(2.0, t65, -1.0), p.i6xx * fma(-2.0, t65, 1.0)),
+                        t4 * (t52 + t64),
+                    ),
+                    fma(
+                        t1,
+                        fma(
+                            p.o3z,
+                            fma(2.0 * t2, t57, p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6)),
+                            fma(
+                                2.0 * t5,
+                                fma(p.o6z * p.m6, p.o4z + t24, fma(2.0, t42, t40)),
+                                p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx
+                                    - p.i5zz - t23 - t25 + t29 + t48 + t49 + t50 + t55,
+                            ),
+                        ),
+                        2.0 * t3
+                            * fma(
+                                t1,
+                                fma(
+                                    2.0 * t2,
+                                    t59,
+                                    t3
+                                        * (p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t25
+                                            - t29 + t34 + t36 + t38 + t62),
+                                ) + t63,
+                                fma(
+                                    t0,
+                                    fma(
+                                        2.0 * t3,
+                                        t59,
+                                        fma(
+                                            p.o3z,
+                                            t57,
+                                            t2
+                                                * (p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t25
+                                                    + t29 + t48 + t49 + t50 + t55),
+                                        ),
+                                    ),
+                                    t5
+                                        * fma(
+                                            2.0 * t1,
+                                            fma(t2, t46, t3 * fma(2.0, t53, t52 - t43)),
+                                            t0
+                                                * fma(
+                                                    p.o3z * p.o6z,
+                                                    p.m6,
+                                                    fma(2.0 * t3, t46, 2.0 * t2 * t44),
+                                                ),
+                                        ),
+                                ),
+                            ),
+                    ),
+                ),
+                p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t23 + t25 + t28 + t62,
+            ),
+        ),
+    );
+    let t1_f = fma(
+        p.o3y,
+        fma(2.0, t69, t67),
+        fma(
+            p.o3z,
+            fma(2.0 * t2, t56 + t61, t70),
+            fma(
+                p.o2y,
+                fma(2.0, t69, fma(2.0, t67, p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6))),
+                t0_f,
+            ),
+        ),
+    );
     [
-        [
-            p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t23 + t25 + t28 + t62
-                + t1
-                    * (2.0 * t3
-                        * (t5
-                            * (t0
-                                * (2.0 * t2 * t44 + 2.0 * t3 * t46 + p.o3z * p.o6z * p.m6)
-                                + 2.0 * t1 * (t3 * (t52 - t43 + 2.0 * t53) + t2 * t46))
-                            + t0
-                                * (t2
-                                    * (p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t25
-                                        + t29 + t48 + t49 + t50 + t55) + p.o3z * t57
-                                    + 2.0 * t3 * t59)
-                            + t1
-                                * (t3
-                                    * (p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t25
-                                        - t29 + t34 + t36 + t38 + t62) + 2.0 * t2 * t59 + t63))
-                        + t1
-                            * (p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz
-                                + p.i5xx - p.i5zz - t23 - t25 + t29 + t48 + t49 + t50 + t55
-                                + 2.0 * t5
-                                    * (t40 + 2.0 * t42 + p.o6z * p.m6 * (p.o4z + t24))
-                                + p.o3z
-                                    * (p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6) + 2.0 * t2 * t57))
-                        + 2.0 * t0
-                            * (t4 * (t52 + t64)
-                                + t6 * t8 * t9
-                                    * (p.i6xx * (1.0 - 2.0 * t65)
-                                        + p.i6zz * (2.0 * t65 - 1.0))))
-                + t3
-                    * (t3
-                        * (p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t25
-                            + t29 + t48 + t49 + t50 + t55 + 2.0 * t5 * t44) - 2.0 * t63
-                        + 2.0 * t2
-                            * (t6 * t8 * t9 * t45 - t58
-                                + t5 * (t4 * t51 + 2.0 * t5 * t6 * t8 * t9 * t41)))
-                + t5 * (t52 + 2.0 * t53 + 2.0 * t64)
-                + p.o2y
-                    * (p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6) + 2.0 * t67
-                        + 2.0 * t69) + p.o3z * (t70 + 2.0 * t2 * (t56 + t61))
-                + p.o3y * (t67 + 2.0 * t69) + p.o5y * p.o5y * t68 + t71,
-            t77,
-            t78,
-            t81,
-            t84,
-            t85,
-        ],
+        [fma(p.o5y * p.o5y, t68, t1_f) + t71, t77, t78, t81, t84, t85],
         [
             t77,
-            p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t23 + t25 + t29 + t34
-                + p.o3z
-                    * (t70 + 2.0 * t2 * (t56 + t61 - t86) - 2.0 * p.o6z * p.m6 * t3 * t4)
-                + t87,
+            fma(
+                p.o3z,
+                fma(-2.0 * p.o6z * p.m6 * t3, t4, fma(2.0 * t2, t56 + t61 - t86, t70)),
+                p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t23 + t25 + t29 + t34,
+            ) + t87,
             t88,
             t89,
             t90,
@@ -411,68 +506,85 @@ pub fn coriolis_matrix(
     let t42 = p.o6z * p.o6z * p.m6;
     let t43 = t9 * t9;
     let t44 = p.i6zz * t9 * t9;
-    let t45 = p.i5xx - p.i5yy - p.i6yy + t44 + p.i6xx * (1.0 - t43);
+    let t45 = fma(p.i6xx, 1.0 - t43, p.i5xx - p.i5yy - p.i6yy + t44);
     let t46 = t7 * t7 * t45;
-    let t47 = 2.0 * t43 - 1.0;
+    let t47 = fma(2.0, t43, -1.0);
     let t48 = p.i6xx * t47;
-    let t49 = 1.0 - 2.0 * t43;
+    let t49 = fma(-2.0, t43, 1.0);
     let t50 = p.i6zz * t49;
     let t51 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t42 + t46 + t48 + t50;
     let t52 = t5 * t51;
     let t53 = p.i6zz - p.i6xx;
     let t54 = t4 * t6 * t8 * t9 * t53;
     let t55 = p.o4z * p.o6z * p.m6;
-    let t56 = t52 + 2.0 * t54 + t55;
+    let t56 = fma(2.0, t54, t52) + t55;
     let t57 = t4 * t51;
     let t58 = p.i6xx - p.i6zz;
     let t59 = t5 * t6 * t8 * t9 * t58;
-    let t60 = t57 + 2.0 * t59;
+    let t60 = fma(2.0, t59, t57);
     let t61 = t3 * t60;
-    let t62 = 2.0 * t2 * t56 + 2.0 * t61 + p.o3z * p.o6z * p.m6;
-    let t63 = p.i5yy - p.i5xx + p.i6yy - t44 + p.i6xx * (t43 - 1.0);
+    let t62 = fma(p.o3z * p.o6z, p.m6, fma(2.0, t61, 2.0 * t2 * t56));
+    let t63 = fma(p.i6xx, t43 - 1.0, p.i5yy - p.i5xx + p.i6yy - t44);
     let t64 = t7 * t7 * t63;
     let t65 = p.i6xx * t49;
     let t66 = p.i6zz * t47;
     let t67 = p.i4xx - p.i4zz + p.i5xx - p.i5zz + t42 + t64 + t65 + t66;
     let t68 = t5 * t67;
     let t69 = t4 * t6 * t8 * t9 * t58;
-    let t70 = t68 - t55 + 2.0 * t69;
+    let t70 = fma(2.0, t69, t68 - t55);
     let t71 = t2 * t60;
-    let t72 = t3 * t70 + t71;
-    let t73 = t0 * t62 + 2.0 * t1 * t72;
+    let t72 = fma(t3, t70, t71);
+    let t73 = fma(2.0 * t1, t72, t0 * t62);
     let t74 = -p.m4 - p.m5 - p.m6;
     let t75 = p.o4z * p.o4z * t74;
     let t76 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t41 + t42 + t64 + t65
         + t66 + t75;
     let t77 = p.m3 * p.c3z;
-    let t78 = p.o4z * t74 - t77;
+    let t78 = fma(p.o4z, t74, -t77);
     let t79 = p.o4z * p.o6z * p.m6 * t4;
-    let t80 = t6 * t8 * t9 * t53 + t79;
+    let t80 = fma(t6 * t8 * t9, t53, t79);
     let t81 = t3 * t80;
-    let t82 = t2 * t76 + p.o3z * t78 + 2.0 * t81;
+    let t82 = fma(2.0, t81, fma(p.o3z, t78, t2 * t76));
     let t83 = p.m4 + p.m5 + p.m6;
     let t84 = p.o4z * t83;
-    let t85 = p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t41 - t42 + t46 + t48
-        + t50 + p.o4z * p.o4z * t83;
+    let t85 = fma(
+        p.o4z * p.o4z,
+        t83,
+        p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t41 - t42 + t46 + t48 + t50,
+    );
     let t86 = t2 * t80;
     let t87 = p.o3z * p.o6z * p.m6 * t4;
-    let t88 = t3 * t85 + 2.0 * t86 + t87;
-    let t89 = t5 * t73 + t0 * t82 + t1 * t88;
-    let t90 = t52 + 2.0 * t54 + p.o6z * p.m6 * (p.o4z + t40);
-    let t91 = p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx - p.i5zz
-        - p.m2 * p.c2z * p.c2z - t41 + t42 + t64 + t65 + t66 + t75 + 2.0 * t5 * t90
-        + p.o3z * (p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6) + 2.0 * t2 * t78);
+    let t88 = fma(2.0, t86, t3 * t85) + t87;
+    let t89 = fma(t1, t88, fma(t0, t82, t5 * t73));
+    let t90 = fma(p.o6z * p.m6, p.o4z + t40, fma(2.0, t54, t52));
+    let t91 = fma(
+        p.o3z,
+        fma(2.0 * t2, t78, p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6)),
+        fma(
+            2.0 * t5,
+            t90,
+            fma(
+                -p.m2 * p.c2z,
+                p.c2z,
+                p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx - p.i5zz,
+            ) - t41 + t42 + t64 + t65 + t66 + t75,
+        ),
+    );
     let t92 = p.o6z * p.m6 * (-p.o4z - t40);
     let t93 = t68 + t92;
     let t94 = t5 * t5;
-    let t95 = p.i6xx * (1.0 - 2.0 * t94) + p.i6zz * (2.0 * t94 - 1.0);
-    let t96 = t4 * t93 + t6 * t8 * t9 * t95;
-    let t97 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t41 + t42 + t64 + t65
-        + t66 + t75 + 2.0 * t5 * t56;
+    let t95 = fma(p.i6zz, fma(2.0, t94, -1.0), p.i6xx * fma(-2.0, t94, 1.0));
+    let t96 = fma(t6 * t8 * t9, t95, t4 * t93);
+    let t97 = fma(
+        2.0 * t5,
+        t56,
+        p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t41 + t42 + t64 + t65 + t66
+            + t75,
+    );
     let t98 = t4 * t67;
     let t99 = t5 * t6 * t8 * t9 * t53;
-    let t100 = t98 + 2.0 * t99;
-    let t101 = t6 * t8 * t9 * t58 - t79 + t5 * t100;
+    let t100 = fma(2.0, t99, t98);
+    let t101 = fma(t5, t100, fma(t6 * t8 * t9, t58, -t79));
     let t102 = p.m3 + p.m4 + p.m5 + p.m6;
     let t103 = p.o5y * (p.m5 + p.m6);
     let t104 = t4 * t6 * t45;
@@ -480,27 +592,30 @@ pub fn coriolis_matrix(
     let t106 = t104 + t105;
     let t107 = -p.o2y - p.o3y - p.o5y;
     let t108 = p.o6z * p.m6 * t5 * t107;
-    let t109 = p.o4z * (t103 + p.o2y * t83 + p.o3y * t83) + t7 * t106 + t108
-        + p.m3 * p.c3z * (p.o2y + p.o3y);
+    let t109 = fma(
+        p.m3 * p.c3z,
+        p.o2y + p.o3y,
+        fma(t7, t106, p.o4z * fma(p.o3y, t83, fma(p.o2y, t83, t103))) + t108,
+    );
     let t110 = t2 * t109;
     let t111 = t4 * t8 * t9 * t53;
-    let t112 = t5 * t6 * t63 + t111;
+    let t112 = fma(t5 * t6, t63, t111);
     let t113 = p.o6z * p.m6 * t4 * t107;
-    let t114 = t7 * t112 + t113;
+    let t114 = fma(t7, t112, t113);
     let t115 = t3 * t114;
     let t116 = t3 * t109;
     let t117 = t5 * t6 * t45;
-    let t118 = t117 + t4 * t8 * t9 * t58;
-    let t119 = t7 * t118 + p.o6z * p.m6 * t4 * t22;
+    let t118 = fma(t4 * t8 * t9, t58, t117);
+    let t119 = fma(p.o6z * p.m6 * t4, t22, t7 * t118);
     let t120 = t2 * t5 * t45;
     let t121 = t3 * t4 * t45;
     let t122 = t120 + t121;
     let t123 = t2 * t4 * t45;
-    let t124 = t123 + t3 * t5 * t63;
-    let t125 = t0 * t122 + t1 * t124;
+    let t124 = fma(t3 * t5, t63, t123);
+    let t125 = fma(t1, t124, t0 * t122);
     let t126 = t10 + t11;
-    let t127 = t18 + t1 * t126;
-    let t128 = p.i6xx * (t17 + t0 * t15) + p.i6zz * t127;
+    let t127 = fma(t1, t126, t18);
+    let t128 = fma(p.i6zz, t127, p.i6xx * fma(t0, t15, t17));
     let t129 = t3 * t5 * t107;
     let t130 = t2 * t5 * t107;
     let t131 = t3 * t4 * t107;
@@ -514,288 +629,521 @@ pub fn coriolis_matrix(
     let t139 = t2 * t136;
     let t140 = t38 + t139;
     let t141 = t20 + t21;
-    let t142 = t0 * (2.0 * t3 * t89 + t1 * t91 + 2.0 * t0 * t96);
+    let t142 = t0 * fma(2.0 * t0, t96, fma(t1, t91, 2.0 * t3 * t89));
     let t143 = t1
-        * (2.0 * t3 * (t5 * (2.0 * t0 * t72 - t1 * t62) - t1 * t82 + t0 * t88) + t0 * t91
-            - 2.0 * t1 * t96);
+        * fma(
+            -2.0 * t1,
+            t96,
+            fma(
+                t0,
+                t91,
+                2.0 * t3
+                    * fma(t0, t88, fma(-t1, t82, t5 * fma(-t1, t62, 2.0 * t0 * t72))),
+            ),
+        );
     let t144 = p.o3z * p.o6z * p.m6 * t3 * t5;
     let t145 = t1
-        * (2.0 * t2 * t89
-            + 2.0 * t3
-                * (t5 * (t0 * (2.0 * t71 - 2.0 * t3 * t56) + 2.0 * t1 * (t2 * t70 - t61))
-                    + t0 * (2.0 * t86 - t3 * t76) + t1 * (t2 * t85 - 2.0 * t81))
-            + t1 * (-2.0 * t144 - 2.0 * p.o3z * t3 * t78)
-            + 2.0 * p.o3z * p.o6z * p.m6 * t0 * t3 * t4);
-    let t146 = t2 * (t3 * t97 - 2.0 * t87 + 2.0 * t2 * t101);
-    let t147 = t3 * (t2 * t97 - 2.0 * t3 * t101);
+        * fma(
+            2.0 * p.o3z * p.o6z * p.m6 * t0 * t3,
+            t4,
+            fma(
+                t1,
+                fma(-2.0 * p.o3z * t3, t78, -2.0 * t144),
+                fma(
+                    2.0 * t3,
+                    fma(
+                        t1,
+                        fma(-2.0, t81, t2 * t85),
+                        fma(
+                            t0,
+                            fma(-t3, t76, 2.0 * t86),
+                            t5
+                                * fma(
+                                    2.0 * t1,
+                                    fma(t2, t70, -t61),
+                                    t0 * fma(-2.0 * t3, t56, 2.0 * t71),
+                                ),
+                        ),
+                    ),
+                    2.0 * t2 * t89,
+                ),
+            ),
+        );
+    let t146 = t2 * fma(2.0 * t2, t101, fma(-2.0, t87, t3 * t97));
+    let t147 = t3 * fma(-2.0 * t3, t101, t2 * t97);
     let t148 = p.o3z * t3 * (t77 + t84);
-    let t149 = t57 - 2.0 * t99;
-    let t150 = 2.0 * t69 - t52;
-    let t151 = t98 - 2.0 * t59;
+    let t149 = fma(-2.0, t99, t57);
+    let t150 = fma(2.0, t69, -t52);
+    let t151 = fma(-2.0, t59, t98);
     let t152 = p.o3z * p.o6z * p.m6 * t5;
     let t153 = t5 * t149;
     let t154 = t1
-        * (2.0 * t3
-            * (t4 * t73
-                + t5
-                    * (t0 * (2.0 * t2 * t149 + 2.0 * t3 * t150)
-                        + 2.0 * t1 * (t3 * t151 + t2 * t150))
-                - 2.0 * p.o4z * p.o6z * p.m6 * t0 * t3 * t5
-                + t1 * (-2.0 * p.o4z * p.o6z * p.m6 * t2 * t5 - t152))
-            + t1 * (2.0 * t4 * t90 + 2.0 * t153)
-            + 2.0 * t0
-                * (t4 * t4 * t67 - t5 * t93
-                    + t6 * t8 * t9 * (4.0 * p.i6zz * t4 * t5 - 4.0 * p.i6xx * t4 * t5)));
+        * fma(
+            2.0 * t0,
+            fma(
+                t6 * t8 * t9,
+                fma(-4.0 * p.i6xx * t4, t5, 4.0 * p.i6zz * t4 * t5),
+                fma(-t5, t93, t4 * t4 * t67),
+            ),
+            fma(
+                t1,
+                fma(2.0, t153, 2.0 * t4 * t90),
+                2.0 * t3
+                    * fma(
+                        t1,
+                        -2.0 * p.o4z * p.o6z * p.m6 * t2 * t5 - t152,
+                        fma(
+                            -2.0 * p.o4z * p.o6z * p.m6 * t0 * t3,
+                            t5,
+                            fma(
+                                t5,
+                                fma(
+                                    2.0 * t1,
+                                    fma(t2, t150, t3 * t151),
+                                    t0 * fma(2.0 * t3, t150, 2.0 * t2 * t149),
+                                ),
+                                t4 * t73,
+                            ),
+                        ),
+                    ),
+            ),
+        );
     let t155 = t3
-        * (2.0 * t152 + t3 * (2.0 * t153 + 2.0 * t4 * t56)
-            + 2.0 * t2
-                * (p.o4z * p.o6z * p.m6 * t5 + t4 * t100 + t5 * (2.0 * t54 - t68)));
-    let t156 = t4 * (t68 + 2.0 * t69 + 2.0 * t92);
+        * fma(
+            2.0 * t2,
+            fma(t5, fma(2.0, t54, -t68), fma(t4, t100, p.o4z * p.o6z * p.m6 * t5)),
+            fma(t3, fma(2.0 * t4, t56, 2.0 * t153), 2.0 * t152),
+        );
+    let t156 = t4 * fma(2.0, t92, fma(2.0, t69, t68));
     let t157 = t5 * t151;
-    let t158 = 2.0 * t5 * t6 * t7 * t45 - 2.0 * t4 * t7 * t8 * t9 * t53;
-    let t159 = 2.0 * t4 * t6 * t7 * t45 - 2.0 * t5 * t7 * t8 * t9 * t58;
-    let t160 = 2.0 * t5 * t6 * t7 * t63 - 2.0 * t4 * t7 * t8 * t9 * t58;
-    let t161 = 2.0 * t6 * t7 * t63 + 2.0 * t5 * t158;
+    let t158 = fma(-2.0 * t4 * t7 * t8 * t9, t53, 2.0 * t5 * t6 * t7 * t45);
+    let t159 = fma(-2.0 * t5 * t7 * t8 * t9, t58, 2.0 * t4 * t6 * t7 * t45);
+    let t160 = fma(-2.0 * t4 * t7 * t8 * t9, t58, 2.0 * t5 * t6 * t7 * t63);
+    let t161 = fma(2.0 * t5, t158, 2.0 * t6 * t7 * t63);
     let t162 = t1
-        * (2.0 * t3
-            * (t5
-                * (t0 * (2.0 * t2 * t158 + 2.0 * t3 * t159)
-                    + 2.0 * t1 * (t3 * t160 + t2 * t159))
-                + t0 * (2.0 * t2 * t6 * t7 * t63 - 2.0 * t3 * t7 * t8 * t9 * t53)
-                + t1 * (2.0 * t3 * t6 * t7 * t45 - 2.0 * t2 * t7 * t8 * t9 * t53))
-            + t1 * t161
-            + 2.0 * t0 * (2.0 * t4 * t5 * t6 * t7 * t63 - t7 * t8 * t9 * t95));
+        * fma(
+            2.0 * t0,
+            fma(-t7 * t8 * t9, t95, 2.0 * t4 * t5 * t6 * t7 * t63),
+            fma(
+                t1,
+                t161,
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(-2.0 * t2 * t7 * t8 * t9, t53, 2.0 * t3 * t6 * t7 * t45),
+                        fma(
+                            t0,
+                            fma(-2.0 * t3 * t7 * t8 * t9, t53, 2.0 * t2 * t6 * t7 * t63),
+                            t5
+                                * fma(
+                                    2.0 * t1,
+                                    fma(t2, t159, t3 * t160),
+                                    t0 * fma(2.0 * t3, t159, 2.0 * t2 * t158),
+                                ),
+                        ),
+                    ),
+            ),
+        );
     let t163 = t3
-        * (t3 * t161
-            + 2.0 * t2
-                * (t5 * (2.0 * t4 * t6 * t7 * t63 - 2.0 * t5 * t7 * t8 * t9 * t53)
-                    - t7 * t8 * t9 * t58));
+        * fma(
+            2.0 * t2,
+            fma(
+                -t7 * t8 * t9,
+                t58,
+                t5 * fma(-2.0 * t5 * t7 * t8 * t9, t53, 2.0 * t4 * t6 * t7 * t63),
+            ),
+            t3 * t161,
+        );
     let t164 = t5 * t160;
     let t165 = p.i6xx * t8 * t9;
     let t166 = p.i6zz * t8 * t9;
-    let t167 = 2.0 * t166 - 2.0 * t165;
-    let t168 = 4.0 * t165 - 4.0 * t166 + t7 * t7 * t167;
-    let t169 = t5 * t168 - 2.0 * t4 * t6 * t9 * t9 * t53 + 2.0 * t4 * t6 * t8 * t8 * t53;
-    let t170 = t4 * t168 - 2.0 * t5 * t6 * t9 * t9 * t58 + 2.0 * t5 * t6 * t8 * t8 * t58;
-    let t171 = 2.0 * t165 - 2.0 * t166;
+    let t167 = fma(-2.0, t165, 2.0 * t166);
+    let t168 = fma(t7 * t7, t167, fma(-4.0, t166, 4.0 * t165));
+    let t169 = fma(
+        2.0 * t4 * t6 * t8 * t8,
+        t53,
+        fma(-2.0 * t4 * t6 * t9 * t9, t53, t5 * t168),
+    );
+    let t170 = fma(
+        2.0 * t5 * t6 * t8 * t8,
+        t58,
+        fma(-2.0 * t5 * t6 * t9 * t9, t58, t4 * t168),
+    );
+    let t171 = fma(-2.0, t166, 2.0 * t165);
     let t172 = t7 * t7 * t171;
-    let t173 = 4.0 * t166 - 4.0 * t165 + t172;
-    let t174 = t5 * t173 - 2.0 * t4 * t6 * t9 * t9 * t58 + 2.0 * t4 * t6 * t8 * t8 * t58;
-    let t175 = t6 * t8 * t8 * t53 - t6 * t9 * t9 * t53;
-    let t176 = 4.0 * t166 - 4.0 * t165 + t172 + 2.0 * t5 * t169;
+    let t173 = fma(-4.0, t165, 4.0 * t166) + t172;
+    let t174 = fma(
+        2.0 * t4 * t6 * t8 * t8,
+        t58,
+        fma(-2.0 * t4 * t6 * t9 * t9, t58, t5 * t173),
+    );
+    let t175 = fma(-t6 * t9 * t9, t53, t6 * t8 * t8 * t53);
+    let t176 = fma(2.0 * t5, t169, fma(-4.0, t165, 4.0 * t166) + t172);
     let t177 = t1
-        * (2.0 * t3
-            * (t5
-                * (t0 * (2.0 * t2 * t169 + 2.0 * t3 * t170)
-                    + 2.0 * t1 * (t3 * t174 + t2 * t170))
-                + t0 * (t2 * t173 + 2.0 * t3 * t175)
-                + t1 * (t3 * t168 + 2.0 * t2 * t175)) + t1 * t176
-            + 2.0 * t0 * (t4 * t5 * t173 - t6 * t9 * t9 * t95 + t6 * t8 * t8 * t95));
+        * fma(
+            2.0 * t0,
+            fma(t6 * t8 * t8, t95, fma(-t6 * t9 * t9, t95, t4 * t5 * t173)),
+            fma(
+                t1,
+                t176,
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(2.0 * t2, t175, t3 * t168),
+                        fma(
+                            t0,
+                            fma(2.0 * t3, t175, t2 * t173),
+                            t5
+                                * fma(
+                                    2.0 * t1,
+                                    fma(t2, t170, t3 * t174),
+                                    t0 * fma(2.0 * t3, t170, 2.0 * t2 * t169),
+                                ),
+                        ),
+                    ),
+            ),
+        );
     let t178 = t3
-        * (t3 * t176
-            + 2.0 * t2
-                * (t6 * t8 * t8 * t58 - t6 * t9 * t9 * t58
-                    + t5
-                        * (t4 * t173 - 2.0 * t5 * t6 * t9 * t9 * t53
-                            + 2.0 * t5 * t6 * t8 * t8 * t53)));
+        * fma(
+            2.0 * t2,
+            fma(
+                t5,
+                fma(
+                    2.0 * t5 * t6 * t8 * t8,
+                    t53,
+                    fma(-2.0 * t5 * t6 * t9 * t9, t53, t4 * t173),
+                ),
+                fma(-t6 * t9 * t9, t58, t6 * t8 * t8 * t58),
+            ),
+            t3 * t176,
+        );
     let t179 = t5 * t174;
-    let t180 = t1 * (t116 + t2 * t119);
-    let t181 = t1 * (t2 * t114 - t116);
-    let t182 = t0 * (t110 - t3 * t119);
-    let t183 = t113 + t7 * (t111 - t117);
-    let t184 = t1 * (t2 * t183 + t3 * (t7 * (t4 * t6 * t63 - t105) - t108));
+    let t180 = t1 * fma(t2, t119, t116);
+    let t181 = t1 * fma(t2, t114, -t116);
+    let t182 = t0 * fma(-t3, t119, t110);
+    let t183 = fma(t7, t111 - t117, t113);
+    let t184 = t1 * fma(t3, fma(t7, fma(t4 * t6, t63, -t105), -t108), t2 * t183);
     let t185 = t0
-        * (t3 * t183
-            + t2 * (t7 * (t104 - t5 * t8 * t9 * t58) - p.o6z * p.m6 * t5 * t22));
-    let t186 = t6 * t106 - t4 * t7 * t7 * t45;
-    let t187 = t1 * (t2 * t186 + t3 * (t6 * t112 - t5 * t7 * t7 * t63));
-    let t188 = t0 * (t3 * t186 + t2 * (t6 * t118 - t5 * t7 * t7 * t45));
-    let t189 = t4 * t6 * t167 - t5 * t9 * t9 * t53 + t5 * t8 * t8 * t53;
+        * fma(
+            t2,
+            fma(-p.o6z * p.m6 * t5, t22, t7 * fma(-t5 * t8 * t9, t58, t104)),
+            t3 * t183,
+        );
+    let t186 = fma(-t4 * t7 * t7, t45, t6 * t106);
+    let t187 = t1 * fma(t3, fma(-t5 * t7 * t7, t63, t6 * t112), t2 * t186);
+    let t188 = t0 * fma(t2, fma(-t5 * t7 * t7, t45, t6 * t118), t3 * t186);
+    let t189 = fma(t5 * t8 * t8, t53, fma(-t5 * t9 * t9, t53, t4 * t6 * t167));
     let t190 = t1
-        * (t2 * t7 * t189
-            + t3 * t7 * (t5 * t6 * t171 - t4 * t9 * t9 * t53 + t4 * t8 * t8 * t53));
+        * fma(
+            t3 * t7,
+            fma(t4 * t8 * t8, t53, fma(-t4 * t9 * t9, t53, t5 * t6 * t171)),
+            t2 * t7 * t189,
+        );
     let t191 = t0
-        * (t3 * t7 * t189
-            + t2 * t7 * (t5 * t6 * t167 - t4 * t9 * t9 * t58 + t4 * t8 * t8 * t58));
+        * fma(
+            t2 * t7,
+            fma(t4 * t8 * t8, t58, fma(-t4 * t9 * t9, t58, t5 * t6 * t167)),
+            t3 * t7 * t189,
+        );
     let t192 = t0 * (t110 + t115);
     let t193 = t0 * t126;
     let t194 = t193 - t21;
     let t195 = p.i6zz * t194;
     let t196 = t7
-        * (t6 * (t0 * t124 - t1 * t122) + t8 * t9 * (p.i6xx * (t20 - t19) + t195));
-    let t197 = p.o6z * p.m6 * (t0 * (t130 + t131) - t1 * (t2 * t4 * t22 + t129));
-    let t198 = t0 * (t123 - t3 * t5 * t45);
+        * fma(t8 * t9, fma(p.i6xx, t20 - t19, t195), t6 * fma(-t1, t122, t0 * t124));
+    let t197 = p.o6z * p.m6 * fma(-t1, fma(t2 * t4, t22, t129), t0 * (t130 + t131));
+    let t198 = t0 * fma(-t3 * t5, t45, t123);
     let t199 = t19 + t193;
     let t200 = p.i6zz * t199;
-    let t201 = t8 * t9 * (p.i6xx * t141 + t200);
-    let t202 = t7 * (t6 * (t198 + t1 * (t2 * t5 * t63 - t121)) + t201);
-    let t203 = t1 * (t2 * t4 * t107 - t129);
-    let t204 = p.o6z * p.m6 * (t0 * (t130 - t3 * t4 * t22) + t203);
-    let t205 = t6 * (t6 * t125 + t8 * t9 * t128);
+    let t201 = t8 * t9 * fma(p.i6xx, t141, t200);
+    let t202 = t7 * fma(t6, fma(t1, fma(t2 * t5, t63, -t121), t198), t201);
+    let t203 = t1 * fma(t2 * t4, t107, -t129);
+    let t204 = p.o6z * p.m6 * fma(t0, fma(-t3 * t4, t22, t130), t203);
+    let t205 = t6 * fma(t8 * t9, t128, t6 * t125);
     let t206 = t7 * t7 * t125;
     let t207 = t7
-        * (t6
-            * (t0 * (t2 * t5 * t167 + t3 * t4 * t167)
-                + t1 * (t2 * t4 * t167 + t3 * t5 * t171)) - t9 * t9 * t128
-            + t8 * t8 * t128);
+        * fma(
+            t8 * t8,
+            t128,
+            fma(
+                -t9 * t9,
+                t128,
+                t6
+                    * fma(
+                        t1,
+                        fma(t3 * t5, t171, t2 * t4 * t167),
+                        t0 * fma(t3 * t4, t167, t2 * t5 * t167),
+                    ),
+            ),
+        );
     let t208 = t1 * t37;
     let t209 = t0 * t134;
     let t210 = t1 * t138;
     let t211 = t0 * t140;
-    let t212 = t9 * (p.i6xx * (t209 - t208) + p.i6zz * (t211 - t210));
+    let t212 = t9 * fma(p.i6zz, t211 - t210, p.i6xx * (t209 - t208));
     let t213 = p.i5zz * t194;
     let t214 = t9
-        * (p.i6xx * (t0 * (t39 - t38) + t1 * (t135 - t36))
-            + p.i6zz * (t0 * (t139 - t133) + t1 * (t35 - t137)));
+        * fma(
+            p.i6zz,
+            fma(t1, t35 - t137, t0 * (t139 - t133)),
+            p.i6xx * fma(t1, t135 - t36, t0 * (t39 - t38)),
+        );
     let t215 = p.i5zz * t199;
-    let t216 = t9 * (p.i6xx * (t209 + t210) + p.i6zz * (t208 + t211));
+    let t216 = t9 * fma(p.i6zz, t208 + t211, p.i6xx * (t209 + t210));
     let t217 = t2 * t5 * t7 * t8;
     let t218 = t3 * t4 * t7 * t8;
     let t219 = t2 * t4 * t7 * t8;
     let t220 = t3 * t5 * t7 * t8;
-    let t221 = t8 * (p.i6xx * (t0 * t37 + t1 * t134) + p.i6zz * (t0 * t138 + t1 * t140));
+    let t221 = t8
+        * fma(p.i6zz, fma(t1, t140, t0 * t138), p.i6xx * fma(t1, t134, t0 * t37));
     let t222 = t26 - t27;
     let t223 = t32 + t33;
     let t224 = t9
-        * (p.i6xx * (t0 * (t2 * t222 + t3 * t223) + t1 * (t3 * t28 + t2 * t223))
-            + p.i6zz * (t0 * (t2 * t28 + t3 * t34) + t1 * (t2 * t34 + t3 * t222)));
+        * fma(
+            p.i6zz,
+            fma(t1, fma(t3, t222, t2 * t34), t0 * fma(t3, t34, t2 * t28)),
+            p.i6xx * fma(t1, fma(t2, t223, t3 * t28), t0 * fma(t3, t223, t2 * t222)),
+        );
     let t225 = p.i6yy * t7 * (t18 - t17);
     let t226 = p.i6yy * t7 * t127;
     let t227 = p.i6yy * t6 * t141;
     let t228 = p.o6z * p.m6 * t2 * t4;
-    let t229 = -2.0 * t3 * (t77 + t84 - p.o6z * p.m6 * t5) - 2.0 * t228;
-    let t230 = p.o3z * (2.0 * p.o6z * p.m6 * t3 * t5 - 2.0 * t228);
+    let t229 = fma(-2.0, t228, -2.0 * t3 * fma(-p.o6z * p.m6, t5, t77 + t84));
+    let t230 = p.o3z * fma(-2.0, t228, 2.0 * p.o6z * p.m6 * t3 * t5);
     let t231 = t7 * t9 * t9 * t53;
     let t232 = t7 * t8 * t8 * t53;
     let t233 = p.i6yy * t7;
-    let t234 = 0.5 * t142 + 0.5 * t143;
-    let t235 = t144 + 0.5 * t145 + 0.5 * t146 + 0.5 * t147 - t148;
-    let t236 = 0.5 * t154 + 0.5 * t155 + 0.5 * t156 + 0.5 * t157;
-    let t237 = 0.5 * t162 + 0.5 * t163 + 0.5 * t164;
-    let t238 = t165 - t166 + 0.5 * t177 + 0.5 * t178 + 0.5 * t179;
-    let t239 = 0.5 * t181 - 0.5 * t180 + 0.5 * t182 + 0.5 * t192;
-    let t240 = 0.5 * t184 + 0.5 * t185 + 0.5 * t196 + 0.5 * t197;
-    let t241 = 0.5 * t187 + 0.5 * t188 + 0.5 * t195 + 0.5 * t212 + 0.5 * t213;
-    let t242 = 0.5 * t190 + 0.5 * t191 + 0.5 * t225;
-    let t243 = 0.5 * t184 + 0.5 * t185 + 0.5 * t202 + 0.5 * t204;
-    let t244 = 0.5 * t187 + 0.5 * t188 + 0.5 * t200 + 0.5 * t214 + 0.5 * t215;
-    let t245 = 0.5 * t190 + 0.5 * t191 + 0.5 * t226;
-    let t246 = 0.5 * t200 + 0.5 * t205 - 0.5 * t206 + 0.5 * t215 + 0.5 * t216;
-    let t247 = 0.5 * t207 + 0.5 * t226;
-    let t248 = 0.5 * t221 + 0.5 * t224 + 0.5 * t227;
-    let t249 = 0.5 * t180 + 0.5 * t181 + 0.5 * t182 - 0.5 * t192;
-    let t250 = 0.5 * t184 + 0.5 * t185 - 0.5 * t196 - 0.5 * t197;
-    let t251 = 0.5 * t187 + 0.5 * t188 - 0.5 * t195 - 0.5 * t212 - 0.5 * t213;
-    let t252 = 0.5 * t190 + 0.5 * t191 - 0.5 * t225;
-    let t253 = 0.5 * t230 - t79;
+    let t234 = fma(0.5, t143, 0.5 * t142);
+    let t235 = fma(0.5, t147, fma(0.5, t146, fma(0.5, t145, t144))) - t148;
+    let t236 = fma(0.5, t157, fma(0.5, t156, fma(0.5, t155, 0.5 * t154)));
+    let t237 = fma(0.5, t164, fma(0.5, t163, 0.5 * t162));
+    let t238 = fma(0.5, t179, fma(0.5, t178, fma(0.5, t177, t165 - t166)));
+    let t239 = fma(0.5, t192, fma(0.5, t182, fma(-0.5, t180, 0.5 * t181)));
+    let t240 = fma(0.5, t197, fma(0.5, t196, fma(0.5, t185, 0.5 * t184)));
+    let t0_f = fma(0.5, t212, fma(0.5, t195, fma(0.5, t188, 0.5 * t187)));
+    let t241 = fma(0.5, t213, t0_f);
+    let t242 = fma(0.5, t225, fma(0.5, t191, 0.5 * t190));
+    let t243 = fma(0.5, t204, fma(0.5, t202, fma(0.5, t185, 0.5 * t184)));
+    let t1_f = fma(0.5, t214, fma(0.5, t200, fma(0.5, t188, 0.5 * t187)));
+    let t244 = fma(0.5, t215, t1_f);
+    let t245 = fma(0.5, t226, fma(0.5, t191, 0.5 * t190));
+    let t2_f = fma(0.5, t215, fma(-0.5, t206, fma(0.5, t205, 0.5 * t200)));
+    let t246 = fma(0.5, t216, t2_f);
+    let t247 = fma(0.5, t226, 0.5 * t207);
+    let t248 = fma(0.5, t227, fma(0.5, t224, 0.5 * t221));
+    let t249 = fma(-0.5, t192, fma(0.5, t182, fma(0.5, t181, 0.5 * t180)));
+    let t250 = fma(-0.5, t197, fma(-0.5, t196, fma(0.5, t185, 0.5 * t184)));
+    let t3_f = fma(-0.5, t212, fma(-0.5, t195, fma(0.5, t188, 0.5 * t187)));
+    let t251 = fma(-0.5, t213, t3_f);
+    let t252 = fma(-0.5, t225, fma(0.5, t191, 0.5 * t190));
+    let t253 = fma(0.5, t230, -t79);
     let t254 = dq5 * t6 * t7 * t45;
     let t255 = dq6 * t7 * t7 * t167;
     let t256 = dq2 * p.o3z * t229;
-    let t257 = p.o3z * p.o6z * p.m6 * t16 - t79;
+    let t257 = fma(p.o3z * p.o6z * p.m6, t16, -t79);
     let t258 = dq2 * t6 * t7 * t45;
     let t259 = dq3 * t6 * t7 * t45;
     let t260 = dq4 * t6 * t7 * t45;
     let t261 = dq5 * t6 * t8 * t9 * t53;
-    let t262 = 0.5 * t232 - 0.5 * t231 - 0.5 * t233;
+    let t262 = fma(-0.5, t233, fma(-0.5, t231, 0.5 * t232));
     let t263 = dq6 * t262;
     let t264 = dq2 * t7 * t7 * t167;
     let t265 = dq3 * t7 * t7 * t167;
     let t266 = dq4 * t7 * t7 * t167;
     let t267 = dq5 * t262;
-    let t268 = 0.5 * t192 - 0.5 * t180 - 0.5 * t181 - 0.5 * t182;
-    let t269 = 0.5 * t184 + 0.5 * t185 - 0.5 * t202 - 0.5 * t204;
-    let t270 = 0.5 * t187 + 0.5 * t188 - 0.5 * t200 - 0.5 * t214 - 0.5 * t215;
-    let t271 = 0.5 * t190 + 0.5 * t191 - 0.5 * t226;
+    let t268 = fma(-0.5, t182, fma(-0.5, t181, fma(-0.5, t180, 0.5 * t192)));
+    let t269 = fma(-0.5, t204, fma(-0.5, t202, fma(0.5, t185, 0.5 * t184)));
+    let t4_f = fma(-0.5, t214, fma(-0.5, t200, fma(0.5, t188, 0.5 * t187)));
+    let t270 = fma(-0.5, t215, t4_f);
+    let t271 = fma(-0.5, t226, fma(0.5, t191, 0.5 * t190));
     let t272 = dq4 * p.o4z * p.o6z * p.m6 * t4;
     let t273 = dq2 * p.o4z * p.o6z * p.m6 * t4;
     let t274 = dq3 * p.o4z * p.o6z * p.m6 * t4;
-    let t275 = 0.5 * t196 - 0.5 * t184 - 0.5 * t185 + 0.5 * t197;
-    let t276 = 0.5 * t202 - 0.5 * t184 - 0.5 * t185 + 0.5 * t204;
-    let t277 = 0.5 * t205 - 0.5 * t200 - 0.5 * t206 - 0.5 * t215 - 0.5 * t216;
-    let t278 = 0.5 * t207 - 0.5 * t226;
-    let t279 = 0.5 * t195 - 0.5 * t187 - 0.5 * t188 + 0.5 * t212 + 0.5 * t213;
-    let t280 = 0.5 * t200 - 0.5 * t187 - 0.5 * t188 + 0.5 * t214 + 0.5 * t215;
-    let t281 = 0.5 * t200 - 0.5 * t205 + 0.5 * t206 + 0.5 * t215 + 0.5 * t216;
-    let t282 = 0.5 * t221 + 0.5 * t224 - 0.5 * t227;
-    let t283 = 0.5 * t232 - 0.5 * t231 + 0.5 * t233;
+    let t275 = fma(0.5, t197, fma(-0.5, t185, fma(-0.5, t184, 0.5 * t196)));
+    let t276 = fma(0.5, t204, fma(-0.5, t185, fma(-0.5, t184, 0.5 * t202)));
+    let t5_f = fma(-0.5, t215, fma(-0.5, t206, fma(-0.5, t200, 0.5 * t205)));
+    let t277 = fma(-0.5, t216, t5_f);
+    let t278 = fma(-0.5, t226, 0.5 * t207);
+    let t6_f = fma(0.5, t212, fma(-0.5, t188, fma(-0.5, t187, 0.5 * t195)));
+    let t279 = fma(0.5, t213, t6_f);
+    let t7_f = fma(0.5, t214, fma(-0.5, t188, fma(-0.5, t187, 0.5 * t200)));
+    let t280 = fma(0.5, t215, t7_f);
+    let t8_f = fma(0.5, t215, fma(0.5, t206, fma(-0.5, t205, 0.5 * t200)));
+    let t281 = fma(0.5, t216, t8_f);
+    let t282 = fma(-0.5, t227, fma(0.5, t224, 0.5 * t221));
+    let t283 = fma(0.5, t233, fma(-0.5, t231, 0.5 * t232));
     let t284 = dq6 * t283;
     let t285 = t165 - t166;
-    let t286 = 0.5 * t225 - 0.5 * t190 - 0.5 * t191;
-    let t287 = 0.5 * t226 - 0.5 * t190 - 0.5 * t191;
-    let t288 = 0.5 * t226 - 0.5 * t207;
-    let t289 = 0.5 * t227 - 0.5 * t221 - 0.5 * t224;
-    let t290 = 0.5 * t231 - 0.5 * t232 - 0.5 * t233;
+    let t286 = fma(-0.5, t191, fma(-0.5, t190, 0.5 * t225));
+    let t287 = fma(-0.5, t191, fma(-0.5, t190, 0.5 * t226));
+    let t288 = fma(-0.5, t207, 0.5 * t226);
+    let t289 = fma(-0.5, t224, fma(-0.5, t221, 0.5 * t227));
+    let t290 = fma(-0.5, t233, fma(-0.5, t232, 0.5 * t231));
     let t291 = dq5 * t290;
+    let t9_f = fma(dq5, t237, fma(dq4, t236, fma(dq3, t235, dq2 * t234)));
+    let t10_f = fma(
+        dq4,
+        t240,
+        fma(
+            dq3,
+            t239,
+            fma(
+                dq2,
+                fma(
+                    t0,
+                    fma(
+                        p.o2y * p.m2,
+                        p.c2z,
+                        fma(p.o3z, fma(p.o2y, t102, fma(p.o3y, t102, t103)), t110 + t115),
+                    ),
+                    -t180,
+                ),
+                dq1 * t234,
+            ),
+        ),
+    );
+    let t11_f = fma(dq4, t243, fma(dq3, t181 + t182, fma(dq2, t239, dq1 * t235)));
+    let t12_f = fma(
+        dq4,
+        fma(
+            p.o6z * p.m6,
+            fma(t0, fma(-t2 * t5, t22, t131), t203),
+            t7 * fma(t6, fma(t1, fma(t3 * t4, t63, -t120), t198), t201),
+        ),
+        fma(dq3, t243, fma(dq2, t240, dq1 * t236)),
+    );
+    let t13_f = fma(dq4, t246, fma(dq3, t244, fma(dq2, t241, dq1 * t237)));
+    let t14_f = fma(dq4, t247, fma(dq3, t245, fma(dq2, t242, dq1 * t238)));
+    let t15_f = fma(
+        dq5,
+        t251,
+        fma(dq4, t250, fma(dq3, t249, dq1 * fma(-0.5, t143, -0.5 * t142))),
+    );
+    let t16_f = fma(0.5, t256, fma(dq1, t249, fma(0.5, t255, t254)));
+    let t17_f = fma(dq2, t253, fma(dq1, t250, fma(0.5, t255, t254)));
+    let t18_f = fma(
+        dq5,
+        t270,
+        fma(
+            dq4,
+            t269,
+            fma(
+                dq2,
+                t268,
+                dq1 * fma(-0.5, t147, fma(-0.5, t146, fma(-0.5, t145, t148 - t144))),
+            ),
+        ),
+    );
+    let t19_f = fma(
+        dq5,
+        t277,
+        fma(
+            dq3,
+            t276,
+            fma(
+                dq2,
+                t275,
+                dq1 * fma(-0.5, t157, fma(-0.5, t156, fma(-0.5, t155, -0.5 * t154))),
+            ),
+        ),
+    );
+    let t20_f = fma(
+        dq4,
+        t281,
+        fma(
+            dq3,
+            t280,
+            fma(dq2, t279, dq1 * fma(-0.5, t164, fma(-0.5, t163, -0.5 * t162))),
+        ),
+    );
+    let t21_f = fma(dq4, t283, fma(dq3, t283, fma(dq2, t283, dq1 * t282)));
+    let t22_f = fma(
+        dq4,
+        t288,
+        fma(
+            dq3,
+            t287,
+            fma(
+                dq2,
+                t286,
+                dq1 * fma(-0.5, t179, fma(-0.5, t178, fma(-0.5, t177, t166 - t165))),
+            ),
+        ),
+    );
+    let t23_f = fma(-0.5, t266, fma(-0.5, t265, fma(-0.5, t264, t291)));
+    let t24_f = fma(-0.5, t266, fma(-0.5, t265, fma(-0.5, t264, t291)));
+    let t25_f = fma(dq4, t290, fma(dq3, t290, fma(dq2, t290, dq1 * t289)));
     [
         [
-            dq2 * t234 + dq3 * t235 + dq4 * t236 + dq5 * t237 + dq6 * t238,
-            dq1 * t234
-                + dq2
-                    * (t0
-                        * (t110 + t115 + p.o3z * (p.o3y * t102 + t103 + p.o2y * t102)
-                            + p.o2y * p.m2 * p.c2z) - t180) + dq3 * t239 + dq4 * t240
-                + dq5 * t241 + dq6 * t242,
-            dq1 * t235 + dq2 * t239 + dq3 * (t181 + t182) + dq4 * t243 + dq5 * t244
-                + dq6 * t245,
-            dq1 * t236 + dq2 * t240 + dq3 * t243
-                + dq4
-                    * (t7 * (t201 + t6 * (t198 + t1 * (t3 * t4 * t63 - t120)))
-                        + p.o6z * p.m6 * (t203 + t0 * (t131 - t2 * t5 * t22)))
-                + dq5 * t246 + dq6 * t247,
-            dq1 * t237 + dq2 * t241 + dq3 * t244 + dq4 * t246
-                + dq5 * t9
-                    * (p.i6xx * (t0 * (t217 + t218) + t1 * (t219 - t220))
-                        + p.i6zz * (t0 * (-t217 - t218) + t1 * (t220 - t219)))
-                + dq6 * t248,
-            dq1 * t238 + dq2 * t242 + dq3 * t245 + dq4 * t247 + dq5 * t248,
+            fma(dq6, t238, t9_f),
+            fma(dq6, t242, fma(dq5, t241, t10_f)),
+            fma(dq6, t245, fma(dq5, t244, t11_f)),
+            fma(dq6, t247, fma(dq5, t246, t12_f)),
+            fma(
+                dq6,
+                t248,
+                fma(
+                    dq5 * t9,
+                    fma(
+                        p.i6zz,
+                        fma(t1, t220 - t219, t0 * (-t217 - t218)),
+                        p.i6xx * fma(t1, t219 - t220, t0 * (t217 + t218)),
+                    ),
+                    t13_f,
+                ),
+            ),
+            fma(dq5, t248, t14_f),
         ],
         [
-            dq1 * (-0.5 * t142 - 0.5 * t143) + dq3 * t249 + dq4 * t250 + dq5 * t251
-                + dq6 * t252,
-            0.5 * dq3 * p.o3z * t229 + dq4 * t253 + t254 + 0.5 * t255,
-            t254 + 0.5 * t255 + dq1 * t249 + 0.5 * t256
-                + dq3
-                    * (p.o3z * (p.o6z * p.m6 * t16 - p.m3 * p.c3z * t3)
-                        - p.o3z * p.o4z * t3 * t83) + dq4 * t257,
-            t254 + 0.5 * t255 + dq1 * t250 + dq2 * t253 + dq3 * t257
-                + dq4 * p.o6z * p.m6 * (p.o3z * t16 - p.o4z * t4),
-            dq1 * t251 + t258 + t259 + t260 + t261 + t263,
-            dq1 * t252 + 0.5 * t264 + 0.5 * t265 + 0.5 * t266 + t267,
+            fma(dq6, t252, t15_f),
+            fma(0.5, t255, fma(dq4, t253, 0.5 * dq3 * p.o3z * t229) + t254),
+            fma(
+                dq4,
+                t257,
+                fma(
+                    dq3,
+                    fma(
+                        -p.o3z * p.o4z * t3,
+                        t83,
+                        p.o3z * fma(-p.m3 * p.c3z, t3, p.o6z * p.m6 * t16),
+                    ),
+                    t16_f,
+                ),
+            ),
+            fma(dq4 * p.o6z * p.m6, fma(-p.o4z, t4, p.o3z * t16), fma(dq3, t257, t17_f)),
+            fma(dq1, t251, t258) + t259 + t260 + t261 + t263,
+            fma(0.5, t266, fma(0.5, t265, fma(0.5, t264, dq1 * t252))) + t267,
         ],
         [
-            dq1 * (t148 - t144 - 0.5 * t145 - 0.5 * t146 - 0.5 * t147) + dq2 * t268
-                + dq4 * t269 + dq5 * t270 + dq6 * t271,
-            t254 + 0.5 * t255 - 0.5 * t256 + dq1 * t268 - t272,
-            t254 + 0.5 * t255 - t272,
-            t254 + 0.5 * t255 - t272 + dq1 * t269 - t273 - t274,
-            t258 + t259 + t260 + t261 + t263 + dq1 * t270,
-            0.5 * t264 + 0.5 * t265 + 0.5 * t266 + t267 + dq1 * t271,
+            fma(dq6, t271, t18_f),
+            fma(dq1, t268, fma(-0.5, t256, fma(0.5, t255, t254))) - t272,
+            fma(0.5, t255, t254) - t272,
+            fma(dq1, t269, fma(0.5, t255, t254) - t272) - t273 - t274,
+            fma(dq1, t270, t258 + t259 + t260 + t261 + t263),
+            fma(dq1, t271, fma(0.5, t266, fma(0.5, t265, 0.5 * t264)) + t267),
         ],
         [
-            dq1 * (-0.5 * t154 - 0.5 * t155 - 0.5 * t156 - 0.5 * t157) + dq2 * t275
-                + dq3 * t276 + dq5 * t277 + dq6 * t278,
-            t254 + 0.5 * t255 + t274 + dq1 * t275 + dq2 * (t79 - 0.5 * t230),
-            t254 + 0.5 * t255 + t273 + t274 + dq1 * t276,
-            t254 + 0.5 * t255,
-            t258 + t259 + t260 + t261 + t263 + dq1 * t277,
-            0.5 * t264 + 0.5 * t265 + 0.5 * t266 + t267 + dq1 * t278,
+            fma(dq6, t278, t19_f),
+            fma(dq2, fma(-0.5, t230, t79), fma(dq1, t275, fma(0.5, t255, t254) + t274)),
+            fma(dq1, t276, fma(0.5, t255, t254) + t273 + t274),
+            fma(0.5, t255, t254),
+            fma(dq1, t277, t258 + t259 + t260 + t261 + t263),
+            fma(dq1, t278, fma(0.5, t266, fma(0.5, t265, 0.5 * t264)) + t267),
         ],
         [
-            dq1 * (-0.5 * t162 - 0.5 * t163 - 0.5 * t164) + dq2 * t279 + dq3 * t280
-                + dq4 * t281 + dq6 * t282,
-            dq1 * t279 - t258 - t259 - t260 + t284,
-            t284 - t258 - t259 - t260 + dq1 * t280,
-            t284 - t258 - t259 - t260 + dq1 * t281,
+            fma(dq6, t282, t20_f),
+            fma(dq1, t279, -t258) - t259 - t260 + t284,
+            fma(dq1, t280, t284 - t258 - t259 - t260),
+            fma(dq1, t281, t284 - t258 - t259 - t260),
             dq6 * t285,
-            dq1 * t282 + dq2 * t283 + dq3 * t283 + dq4 * t283 + dq5 * t285,
+            fma(dq5, t285, t21_f),
         ],
         [
-            dq1 * (t166 - t165 - 0.5 * t177 - 0.5 * t178 - 0.5 * t179) + dq2 * t286
-                + dq3 * t287 + dq4 * t288 + dq5 * t289,
-            dq1 * t286 - 0.5 * t264 - 0.5 * t265 - 0.5 * t266 + t291,
-            t291 - 0.5 * t264 - 0.5 * t265 - 0.5 * t266 + dq1 * t287,
-            t291 - 0.5 * t264 - 0.5 * t265 - 0.5 * t266 + dq1 * t288,
-            dq1 * t289 + dq2 * t290 + dq3 * t290 + dq4 * t290 + dq5 * (t166 - t165),
+            fma(dq5, t289, t22_f),
+            fma(-0.5, t266, fma(-0.5, t265, fma(-0.5, t264, dq1 * t286))) + t291,
+            fma(dq1, t287, t23_f),
+            fma(dq1, t288, t24_f),
+            fma(dq5, t166 - t165, t25_f),
             0.0,
         ],
     ]
@@ -813,19 +1161,30 @@ pub fn gravity(p: &Params, q: &[f64; DOF]) -> [f64; DOF] {
     let t5 = q4.sin();
     let t6 = p.m3 * p.c3z;
     let t7 = p.o6z * p.m6 * t5;
-    let t8 = p.g * t2 * (p.o4z * (-p.m4 - p.m5 - p.m6) - t6 + t7);
+    let t8 = p.g * t2 * (fma(p.o4z, -p.m4 - p.m5 - p.m6, -t6) + t7);
     let t9 = t1
-        * (p.g * t3 * (t6 + p.o4z * (p.m4 + p.m5 + p.m6) - t7)
-            + p.g * p.o6z * p.m6 * t2 * t4);
+        * fma(
+            p.g * p.o6z * p.m6 * t2,
+            t4,
+            p.g * t3 * (fma(p.o4z, p.m4 + p.m5 + p.m6, t6) - t7),
+        );
     [
         0.0,
-        t0
-            * (t8
-                + p.g
-                    * (p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6) + p.o6z * p.m6 * t3 * t4
-                        - p.m2 * p.c2z)) + t9,
-        t9 + t0 * (t8 + p.g * p.o6z * p.m6 * t3 * t4),
-        p.g * p.o6z * p.m6 * (t1 * (t2 * t4 - t3 * t5) + t0 * (t2 * t5 + t3 * t4)),
+        fma(
+            t0,
+            fma(
+                p.g,
+                fma(
+                    -p.m2,
+                    p.c2z,
+                    fma(p.o6z * p.m6 * t3, t4, p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6)),
+                ),
+                t8,
+            ),
+            t9,
+        ),
+        fma(t0, fma(p.g * p.o6z * p.m6 * t3, t4, t8), t9),
+        p.g * p.o6z * p.m6 * fma(t0, fma(t3, t4, t2 * t5), t1 * fma(-t3, t5, t2 * t4)),
         0.0,
         0.0,
     ]
@@ -893,68 +1252,85 @@ pub fn coriolis_times(
     let t42 = p.o6z * p.o6z * p.m6;
     let t43 = t9 * t9;
     let t44 = p.i6zz * t9 * t9;
-    let t45 = p.i5xx - p.i5yy - p.i6yy + t44 + p.i6xx * (1.0 - t43);
+    let t45 = fma(p.i6xx, 1.0 - t43, p.i5xx - p.i5yy - p.i6yy + t44);
     let t46 = t7 * t7 * t45;
-    let t47 = 2.0 * t43 - 1.0;
+    let t47 = fma(2.0, t43, -1.0);
     let t48 = p.i6xx * t47;
-    let t49 = 1.0 - 2.0 * t43;
+    let t49 = fma(-2.0, t43, 1.0);
     let t50 = p.i6zz * t49;
     let t51 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t42 + t46 + t48 + t50;
     let t52 = t5 * t51;
     let t53 = p.i6zz - p.i6xx;
     let t54 = t4 * t6 * t8 * t9 * t53;
     let t55 = p.o4z * p.o6z * p.m6;
-    let t56 = t52 + 2.0 * t54 + t55;
+    let t56 = fma(2.0, t54, t52) + t55;
     let t57 = t4 * t51;
     let t58 = p.i6xx - p.i6zz;
     let t59 = t5 * t6 * t8 * t9 * t58;
-    let t60 = t57 + 2.0 * t59;
+    let t60 = fma(2.0, t59, t57);
     let t61 = t3 * t60;
-    let t62 = 2.0 * t2 * t56 + 2.0 * t61 + p.o3z * p.o6z * p.m6;
-    let t63 = p.i5yy - p.i5xx + p.i6yy - t44 + p.i6xx * (t43 - 1.0);
+    let t62 = fma(p.o3z * p.o6z, p.m6, fma(2.0, t61, 2.0 * t2 * t56));
+    let t63 = fma(p.i6xx, t43 - 1.0, p.i5yy - p.i5xx + p.i6yy - t44);
     let t64 = t7 * t7 * t63;
     let t65 = p.i6xx * t49;
     let t66 = p.i6zz * t47;
     let t67 = p.i4xx - p.i4zz + p.i5xx - p.i5zz + t42 + t64 + t65 + t66;
     let t68 = t5 * t67;
     let t69 = t4 * t6 * t8 * t9 * t58;
-    let t70 = t68 - t55 + 2.0 * t69;
+    let t70 = fma(2.0, t69, t68 - t55);
     let t71 = t2 * t60;
-    let t72 = t3 * t70 + t71;
-    let t73 = t0 * t62 + 2.0 * t1 * t72;
+    let t72 = fma(t3, t70, t71);
+    let t73 = fma(2.0 * t1, t72, t0 * t62);
     let t74 = -p.m4 - p.m5 - p.m6;
     let t75 = p.o4z * p.o4z * t74;
     let t76 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t41 + t42 + t64 + t65
         + t66 + t75;
     let t77 = p.m3 * p.c3z;
-    let t78 = p.o4z * t74 - t77;
+    let t78 = fma(p.o4z, t74, -t77);
     let t79 = p.o4z * p.o6z * p.m6 * t4;
-    let t80 = t6 * t8 * t9 * t53 + t79;
+    let t80 = fma(t6 * t8 * t9, t53, t79);
     let t81 = t3 * t80;
-    let t82 = t2 * t76 + p.o3z * t78 + 2.0 * t81;
+    let t82 = fma(2.0, t81, fma(p.o3z, t78, t2 * t76));
     let t83 = p.m4 + p.m5 + p.m6;
     let t84 = p.o4z * t83;
-    let t85 = p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t41 - t42 + t46 + t48
-        + t50 + p.o4z * p.o4z * t83;
+    let t85 = fma(
+        p.o4z * p.o4z,
+        t83,
+        p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t41 - t42 + t46 + t48 + t50,
+    );
     let t86 = t2 * t80;
     let t87 = p.o3z * p.o6z * p.m6 * t4;
-    let t88 = t3 * t85 + 2.0 * t86 + t87;
-    let t89 = t5 * t73 + t0 * t82 + t1 * t88;
-    let t90 = t52 + 2.0 * t54 + p.o6z * p.m6 * (p.o4z + t40);
-    let t91 = p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx - p.i5zz
-        - p.m2 * p.c2z * p.c2z - t41 + t42 + t64 + t65 + t66 + t75 + 2.0 * t5 * t90
-        + p.o3z * (p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6) + 2.0 * t2 * t78);
+    let t88 = fma(2.0, t86, t3 * t85) + t87;
+    let t89 = fma(t1, t88, fma(t0, t82, t5 * t73));
+    let t90 = fma(p.o6z * p.m6, p.o4z + t40, fma(2.0, t54, t52));
+    let t91 = fma(
+        p.o3z,
+        fma(2.0 * t2, t78, p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6)),
+        fma(
+            2.0 * t5,
+            t90,
+            fma(
+                -p.m2 * p.c2z,
+                p.c2z,
+                p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx - p.i5zz,
+            ) - t41 + t42 + t64 + t65 + t66 + t75,
+        ),
+    );
     let t92 = p.o6z * p.m6 * (-p.o4z - t40);
     let t93 = t68 + t92;
     let t94 = t5 * t5;
-    let t95 = p.i6xx * (1.0 - 2.0 * t94) + p.i6zz * (2.0 * t94 - 1.0);
-    let t96 = t4 * t93 + t6 * t8 * t9 * t95;
-    let t97 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t41 + t42 + t64 + t65
-        + t66 + t75 + 2.0 * t5 * t56;
+    let t95 = fma(p.i6zz, fma(2.0, t94, -1.0), p.i6xx * fma(-2.0, t94, 1.0));
+    let t96 = fma(t6 * t8 * t9, t95, t4 * t93);
+    let t97 = fma(
+        2.0 * t5,
+        t56,
+        p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t41 + t42 + t64 + t65 + t66
+            + t75,
+    );
     let t98 = t4 * t67;
     let t99 = t5 * t6 * t8 * t9 * t53;
-    let t100 = t98 + 2.0 * t99;
-    let t101 = t6 * t8 * t9 * t58 - t79 + t5 * t100;
+    let t100 = fma(2.0, t99, t98);
+    let t101 = fma(t5, t100, fma(t6 * t8 * t9, t58, -t79));
     let t102 = p.m3 + p.m4 + p.m5 + p.m6;
     let t103 = p.o5y * (p.m5 + p.m6);
     let t104 = t4 * t6 * t45;
@@ -962,27 +1338,30 @@ pub fn coriolis_times(
     let t106 = t104 + t105;
     let t107 = -p.o2y - p.o3y - p.o5y;
     let t108 = p.o6z * p.m6 * t5 * t107;
-    let t109 = p.o4z * (t103 + p.o2y * t83 + p.o3y * t83) + t7 * t106 + t108
-        + p.m3 * p.c3z * (p.o2y + p.o3y);
+    let t109 = fma(
+        p.m3 * p.c3z,
+        p.o2y + p.o3y,
+        fma(t7, t106, p.o4z * fma(p.o3y, t83, fma(p.o2y, t83, t103))) + t108,
+    );
     let t110 = t2 * t109;
     let t111 = t4 * t8 * t9 * t53;
-    let t112 = t5 * t6 * t63 + t111;
+    let t112 = fma(t5 * t6, t63, t111);
     let t113 = p.o6z * p.m6 * t4 * t107;
-    let t114 = t7 * t112 + t113;
+    let t114 = fma(t7, t112, t113);
     let t115 = t3 * t114;
     let t116 = t3 * t109;
     let t117 = t5 * t6 * t45;
-    let t118 = t117 + t4 * t8 * t9 * t58;
-    let t119 = t7 * t118 + p.o6z * p.m6 * t4 * t22;
+    let t118 = fma(t4 * t8 * t9, t58, t117);
+    let t119 = fma(p.o6z * p.m6 * t4, t22, t7 * t118);
     let t120 = t2 * t5 * t45;
     let t121 = t3 * t4 * t45;
     let t122 = t120 + t121;
     let t123 = t2 * t4 * t45;
-    let t124 = t123 + t3 * t5 * t63;
-    let t125 = t0 * t122 + t1 * t124;
+    let t124 = fma(t3 * t5, t63, t123);
+    let t125 = fma(t1, t124, t0 * t122);
     let t126 = t10 + t11;
-    let t127 = t18 + t1 * t126;
-    let t128 = p.i6xx * (t17 + t0 * t15) + p.i6zz * t127;
+    let t127 = fma(t1, t126, t18);
+    let t128 = fma(p.i6zz, t127, p.i6xx * fma(t0, t15, t17));
     let t129 = t3 * t5 * t107;
     let t130 = t2 * t5 * t107;
     let t131 = t3 * t4 * t107;
@@ -996,277 +1375,579 @@ pub fn coriolis_times(
     let t139 = t2 * t136;
     let t140 = t38 + t139;
     let t141 = t20 + t21;
-    let t142 = t0 * (2.0 * t3 * t89 + t1 * t91 + 2.0 * t0 * t96);
+    let t142 = t0 * fma(2.0 * t0, t96, fma(t1, t91, 2.0 * t3 * t89));
     let t143 = t1
-        * (2.0 * t3 * (t5 * (2.0 * t0 * t72 - t1 * t62) - t1 * t82 + t0 * t88) + t0 * t91
-            - 2.0 * t1 * t96);
+        * fma(
+            -2.0 * t1,
+            t96,
+            fma(
+                t0,
+                t91,
+                2.0 * t3
+                    * fma(t0, t88, fma(-t1, t82, t5 * fma(-t1, t62, 2.0 * t0 * t72))),
+            ),
+        );
     let t144 = p.o3z * p.o6z * p.m6 * t3 * t5;
     let t145 = t1
-        * (2.0 * t2 * t89
-            + 2.0 * t3
-                * (t5 * (t0 * (2.0 * t71 - 2.0 * t3 * t56) + 2.0 * t1 * (t2 * t70 - t61))
-                    + t0 * (2.0 * t86 - t3 * t76) + t1 * (t2 * t85 - 2.0 * t81))
-            + t1 * (-2.0 * t144 - 2.0 * p.o3z * t3 * t78)
-            + 2.0 * p.o3z * p.o6z * p.m6 * t0 * t3 * t4);
-    let t146 = t2 * (t3 * t97 - 2.0 * t87 + 2.0 * t2 * t101);
-    let t147 = t3 * (t2 * t97 - 2.0 * t3 * t101);
+        * fma(
+            2.0 * p.o3z * p.o6z * p.m6 * t0 * t3,
+            t4,
+            fma(
+                t1,
+                fma(-2.0 * p.o3z * t3, t78, -2.0 * t144),
+                fma(
+                    2.0 * t3,
+                    fma(
+                        t1,
+                        fma(-2.0, t81, t2 * t85),
+                        fma(
+                            t0,
+                            fma(-t3, t76, 2.0 * t86),
+                            t5
+                                * fma(
+                                    2.0 * t1,
+                                    fma(t2, t70, -t61),
+                                    t0 * fma(-2.0 * t3, t56, 2.0 * t71),
+                                ),
+                        ),
+                    ),
+                    2.0 * t2 * t89,
+                ),
+            ),
+        );
+    let t146 = t2 * fma(2.0 * t2, t101, fma(-2.0, t87, t3 * t97));
+    let t147 = t3 * fma(-2.0 * t3, t101, t2 * t97);
     let t148 = p.o3z * t3 * (t77 + t84);
-    let t149 = t57 - 2.0 * t99;
-    let t150 = 2.0 * t69 - t52;
-    let t151 = t98 - 2.0 * t59;
+    let t149 = fma(-2.0, t99, t57);
+    let t150 = fma(2.0, t69, -t52);
+    let t151 = fma(-2.0, t59, t98);
     let t152 = p.o3z * p.o6z * p.m6 * t5;
     let t153 = t5 * t149;
     let t154 = t1
-        * (2.0 * t3
-            * (t4 * t73
-                + t5
-                    * (t0 * (2.0 * t2 * t149 + 2.0 * t3 * t150)
-                        + 2.0 * t1 * (t3 * t151 + t2 * t150))
-                - 2.0 * p.o4z * p.o6z * p.m6 * t0 * t3 * t5
-                + t1 * (-2.0 * p.o4z * p.o6z * p.m6 * t2 * t5 - t152))
-            + t1 * (2.0 * t4 * t90 + 2.0 * t153)
-            + 2.0 * t0
-                * (t4 * t4 * t67 - t5 * t93
-                    + t6 * t8 * t9 * (4.0 * p.i6zz * t4 * t5 - 4.0 * p.i6xx * t4 * t5)));
+        * fma(
+            2.0 * t0,
+            fma(
+                t6 * t8 * t9,
+                fma(-4.0 * p.i6xx * t4, t5, 4.0 * p.i6zz * t4 * t5),
+                fma(-t5, t93, t4 * t4 * t67),
+            ),
+            fma(
+                t1,
+                fma(2.0, t153, 2.0 * t4 * t90),
+                2.0 * t3
+                    * fma(
+                        t1,
+                        -2.0 * p.o4z * p.o6z * p.m6 * t2 * t5 - t152,
+                        fma(
+                            -2.0 * p.o4z * p.o6z * p.m6 * t0 * t3,
+                            t5,
+                            fma(
+                                t5,
+                                fma(
+                                    2.0 * t1,
+                                    fma(t2, t150, t3 * t151),
+                                    t0 * fma(2.0 * t3, t150, 2.0 * t2 * t149),
+                                ),
+                                t4 * t73,
+                            ),
+                        ),
+                    ),
+            ),
+        );
     let t155 = t3
-        * (2.0 * t152 + t3 * (2.0 * t153 + 2.0 * t4 * t56)
-            + 2.0 * t2
-                * (p.o4z * p.o6z * p.m6 * t5 + t4 * t100 + t5 * (2.0 * t54 - t68)));
-    let t156 = t4 * (t68 + 2.0 * t69 + 2.0 * t92);
+        * fma(
+            2.0 * t2,
+            fma(t5, fma(2.0, t54, -t68), fma(t4, t100, p.o4z * p.o6z * p.m6 * t5)),
+            fma(t3, fma(2.0 * t4, t56, 2.0 * t153), 2.0 * t152),
+        );
+    let t156 = t4 * fma(2.0, t92, fma(2.0, t69, t68));
     let t157 = t5 * t151;
-    let t158 = 2.0 * t5 * t6 * t7 * t45 - 2.0 * t4 * t7 * t8 * t9 * t53;
-    let t159 = 2.0 * t4 * t6 * t7 * t45 - 2.0 * t5 * t7 * t8 * t9 * t58;
-    let t160 = 2.0 * t5 * t6 * t7 * t63 - 2.0 * t4 * t7 * t8 * t9 * t58;
-    let t161 = 2.0 * t6 * t7 * t63 + 2.0 * t5 * t158;
+    let t158 = fma(-2.0 * t4 * t7 * t8 * t9, t53, 2.0 * t5 * t6 * t7 * t45);
+    let t159 = fma(-2.0 * t5 * t7 * t8 * t9, t58, 2.0 * t4 * t6 * t7 * t45);
+    let t160 = fma(-2.0 * t4 * t7 * t8 * t9, t58, 2.0 * t5 * t6 * t7 * t63);
+    let t161 = fma(2.0 * t5, t158, 2.0 * t6 * t7 * t63);
     let t162 = t1
-        * (2.0 * t3
-            * (t5
-                * (t0 * (2.0 * t2 * t158 + 2.0 * t3 * t159)
-                    + 2.0 * t1 * (t3 * t160 + t2 * t159))
-                + t0 * (2.0 * t2 * t6 * t7 * t63 - 2.0 * t3 * t7 * t8 * t9 * t53)
-                + t1 * (2.0 * t3 * t6 * t7 * t45 - 2.0 * t2 * t7 * t8 * t9 * t53))
-            + t1 * t161
-            + 2.0 * t0 * (2.0 * t4 * t5 * t6 * t7 * t63 - t7 * t8 * t9 * t95));
+        * fma(
+            2.0 * t0,
+            fma(-t7 * t8 * t9, t95, 2.0 * t4 * t5 * t6 * t7 * t63),
+            fma(
+                t1,
+                t161,
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(-2.0 * t2 * t7 * t8 * t9, t53, 2.0 * t3 * t6 * t7 * t45),
+                        fma(
+                            t0,
+                            fma(-2.0 * t3 * t7 * t8 * t9, t53, 2.0 * t2 * t6 * t7 * t63),
+                            t5
+                                * fma(
+                                    2.0 * t1,
+                                    fma(t2, t159, t3 * t160),
+                                    t0 * fma(2.0 * t3, t159, 2.0 * t2 * t158),
+                                ),
+                        ),
+                    ),
+            ),
+        );
     let t163 = t3
-        * (t3 * t161
-            + 2.0 * t2
-                * (t5 * (2.0 * t4 * t6 * t7 * t63 - 2.0 * t5 * t7 * t8 * t9 * t53)
-                    - t7 * t8 * t9 * t58));
+        * fma(
+            2.0 * t2,
+            fma(
+                -t7 * t8 * t9,
+                t58,
+                t5 * fma(-2.0 * t5 * t7 * t8 * t9, t53, 2.0 * t4 * t6 * t7 * t63),
+            ),
+            t3 * t161,
+        );
     let t164 = t5 * t160;
     let t165 = p.i6xx * t8 * t9;
     let t166 = p.i6zz * t8 * t9;
-    let t167 = 2.0 * t166 - 2.0 * t165;
-    let t168 = 4.0 * t165 - 4.0 * t166 + t7 * t7 * t167;
-    let t169 = t5 * t168 - 2.0 * t4 * t6 * t9 * t9 * t53 + 2.0 * t4 * t6 * t8 * t8 * t53;
-    let t170 = t4 * t168 - 2.0 * t5 * t6 * t9 * t9 * t58 + 2.0 * t5 * t6 * t8 * t8 * t58;
-    let t171 = 2.0 * t165 - 2.0 * t166;
+    let t167 = fma(-2.0, t165, 2.0 * t166);
+    let t168 = fma(t7 * t7, t167, fma(-4.0, t166, 4.0 * t165));
+    let t169 = fma(
+        2.0 * t4 * t6 * t8 * t8,
+        t53,
+        fma(-2.0 * t4 * t6 * t9 * t9, t53, t5 * t168),
+    );
+    let t170 = fma(
+        2.0 * t5 * t6 * t8 * t8,
+        t58,
+        fma(-2.0 * t5 * t6 * t9 * t9, t58, t4 * t168),
+    );
+    let t171 = fma(-2.0, t166, 2.0 * t165);
     let t172 = t7 * t7 * t171;
-    let t173 = 4.0 * t166 - 4.0 * t165 + t172;
-    let t174 = t5 * t173 - 2.0 * t4 * t6 * t9 * t9 * t58 + 2.0 * t4 * t6 * t8 * t8 * t58;
-    let t175 = t6 * t8 * t8 * t53 - t6 * t9 * t9 * t53;
-    let t176 = 4.0 * t166 - 4.0 * t165 + t172 + 2.0 * t5 * t169;
+    let t173 = fma(-4.0, t165, 4.0 * t166) + t172;
+    let t174 = fma(
+        2.0 * t4 * t6 * t8 * t8,
+        t58,
+        fma(-2.0 * t4 * t6 * t9 * t9, t58, t5 * t173),
+    );
+    let t175 = fma(-t6 * t9 * t9, t53, t6 * t8 * t8 * t53);
+    let t176 = fma(2.0 * t5, t169, fma(-4.0, t165, 4.0 * t166) + t172);
     let t177 = t1
-        * (2.0 * t3
-            * (t5
-                * (t0 * (2.0 * t2 * t169 + 2.0 * t3 * t170)
-                    + 2.0 * t1 * (t3 * t174 + t2 * t170))
-                + t0 * (t2 * t173 + 2.0 * t3 * t175)
-                + t1 * (t3 * t168 + 2.0 * t2 * t175)) + t1 * t176
-            + 2.0 * t0 * (t4 * t5 * t173 - t6 * t9 * t9 * t95 + t6 * t8 * t8 * t95));
+        * fma(
+            2.0 * t0,
+            fma(t6 * t8 * t8, t95, fma(-t6 * t9 * t9, t95, t4 * t5 * t173)),
+            fma(
+                t1,
+                t176,
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(2.0 * t2, t175, t3 * t168),
+                        fma(
+                            t0,
+                            fma(2.0 * t3, t175, t2 * t173),
+                            t5
+                                * fma(
+                                    2.0 * t1,
+                                    fma(t2, t170, t3 * t174),
+                                    t0 * fma(2.0 * t3, t170, 2.0 * t2 * t169),
+                                ),
+                        ),
+                    ),
+            ),
+        );
     let t178 = t3
-        * (t3 * t176
-            + 2.0 * t2
-                * (t6 * t8 * t8 * t58 - t6 * t9 * t9 * t58
-                    + t5
-                        * (t4 * t173 - 2.0 * t5 * t6 * t9 * t9 * t53
-                            + 2.0 * t5 * t6 * t8 * t8 * t53)));
+        * fma(
+            2.0 * t2,
+            fma(
+                t5,
+                fma(
+                    2.0 * t5 * t6 * t8 * t8,
+                    t53,
+                    fma(-2.0 * t5 * t6 * t9 * t9, t53, t4 * t173),
+                ),
+                fma(-t6 * t9 * t9, t58, t6 * t8 * t8 * t58),
+            ),
+            t3 * t176,
+        );
     let t179 = t5 * t174;
-    let t180 = t1 * (t116 + t2 * t119);
-    let t181 = t1 * (t2 * t114 - t116);
-    let t182 = t0 * (t110 - t3 * t119);
-    let t183 = t113 + t7 * (t111 - t117);
-    let t184 = t1 * (t2 * t183 + t3 * (t7 * (t4 * t6 * t63 - t105) - t108));
+    let t180 = t1 * fma(t2, t119, t116);
+    let t181 = t1 * fma(t2, t114, -t116);
+    let t182 = t0 * fma(-t3, t119, t110);
+    let t183 = fma(t7, t111 - t117, t113);
+    let t184 = t1 * fma(t3, fma(t7, fma(t4 * t6, t63, -t105), -t108), t2 * t183);
     let t185 = t0
-        * (t3 * t183
-            + t2 * (t7 * (t104 - t5 * t8 * t9 * t58) - p.o6z * p.m6 * t5 * t22));
-    let t186 = t6 * t106 - t4 * t7 * t7 * t45;
-    let t187 = t1 * (t2 * t186 + t3 * (t6 * t112 - t5 * t7 * t7 * t63));
-    let t188 = t0 * (t3 * t186 + t2 * (t6 * t118 - t5 * t7 * t7 * t45));
-    let t189 = t4 * t6 * t167 - t5 * t9 * t9 * t53 + t5 * t8 * t8 * t53;
+        * fma(
+            t2,
+            fma(-p.o6z * p.m6 * t5, t22, t7 * fma(-t5 * t8 * t9, t58, t104)),
+            t3 * t183,
+        );
+    let t186 = fma(-t4 * t7 * t7, t45, t6 * t106);
+    let t187 = t1 * fma(t3, fma(-t5 * t7 * t7, t63, t6 * t112), t2 * t186);
+    let t188 = t0 * fma(t2, fma(-t5 * t7 * t7, t45, t6 * t118), t3 * t186);
+    let t189 = fma(t5 * t8 * t8, t53, fma(-t5 * t9 * t9, t53, t4 * t6 * t167));
     let t190 = t1
-        * (t2 * t7 * t189
-            + t3 * t7 * (t5 * t6 * t171 - t4 * t9 * t9 * t53 + t4 * t8 * t8 * t53));
+        * fma(
+            t3 * t7,
+            fma(t4 * t8 * t8, t53, fma(-t4 * t9 * t9, t53, t5 * t6 * t171)),
+            t2 * t7 * t189,
+        );
     let t191 = t0
-        * (t3 * t7 * t189
-            + t2 * t7 * (t5 * t6 * t167 - t4 * t9 * t9 * t58 + t4 * t8 * t8 * t58));
+        * fma(
+            t2 * t7,
+            fma(t4 * t8 * t8, t58, fma(-t4 * t9 * t9, t58, t5 * t6 * t167)),
+            t3 * t7 * t189,
+        );
     let t192 = t0 * (t110 + t115);
     let t193 = t0 * t126;
     let t194 = t193 - t21;
     let t195 = p.i6zz * t194;
     let t196 = t7
-        * (t6 * (t0 * t124 - t1 * t122) + t8 * t9 * (p.i6xx * (t20 - t19) + t195));
-    let t197 = p.o6z * p.m6 * (t0 * (t130 + t131) - t1 * (t2 * t4 * t22 + t129));
-    let t198 = t0 * (t123 - t3 * t5 * t45);
+        * fma(t8 * t9, fma(p.i6xx, t20 - t19, t195), t6 * fma(-t1, t122, t0 * t124));
+    let t197 = p.o6z * p.m6 * fma(-t1, fma(t2 * t4, t22, t129), t0 * (t130 + t131));
+    let t198 = t0 * fma(-t3 * t5, t45, t123);
     let t199 = t19 + t193;
     let t200 = p.i6zz * t199;
-    let t201 = t8 * t9 * (p.i6xx * t141 + t200);
-    let t202 = t7 * (t6 * (t198 + t1 * (t2 * t5 * t63 - t121)) + t201);
-    let t203 = t1 * (t2 * t4 * t107 - t129);
-    let t204 = p.o6z * p.m6 * (t0 * (t130 - t3 * t4 * t22) + t203);
-    let t205 = t6 * (t6 * t125 + t8 * t9 * t128);
+    let t201 = t8 * t9 * fma(p.i6xx, t141, t200);
+    let t202 = t7 * fma(t6, fma(t1, fma(t2 * t5, t63, -t121), t198), t201);
+    let t203 = t1 * fma(t2 * t4, t107, -t129);
+    let t204 = p.o6z * p.m6 * fma(t0, fma(-t3 * t4, t22, t130), t203);
+    let t205 = t6 * fma(t8 * t9, t128, t6 * t125);
     let t206 = t7 * t7 * t125;
     let t207 = t7
-        * (t6
-            * (t0 * (t2 * t5 * t167 + t3 * t4 * t167)
-                + t1 * (t2 * t4 * t167 + t3 * t5 * t171)) - t9 * t9 * t128
-            + t8 * t8 * t128);
+        * fma(
+            t8 * t8,
+            t128,
+            fma(
+                -t9 * t9,
+                t128,
+                t6
+                    * fma(
+                        t1,
+                        fma(t3 * t5, t171, t2 * t4 * t167),
+                        t0 * fma(t3 * t4, t167, t2 * t5 * t167),
+                    ),
+            ),
+        );
     let t208 = t1 * t37;
     let t209 = t0 * t134;
     let t210 = t1 * t138;
     let t211 = t0 * t140;
-    let t212 = t9 * (p.i6xx * (t209 - t208) + p.i6zz * (t211 - t210));
+    let t212 = t9 * fma(p.i6zz, t211 - t210, p.i6xx * (t209 - t208));
     let t213 = p.i5zz * t194;
     let t214 = t9
-        * (p.i6xx * (t0 * (t39 - t38) + t1 * (t135 - t36))
-            + p.i6zz * (t0 * (t139 - t133) + t1 * (t35 - t137)));
+        * fma(
+            p.i6zz,
+            fma(t1, t35 - t137, t0 * (t139 - t133)),
+            p.i6xx * fma(t1, t135 - t36, t0 * (t39 - t38)),
+        );
     let t215 = p.i5zz * t199;
-    let t216 = t9 * (p.i6xx * (t209 + t210) + p.i6zz * (t208 + t211));
+    let t216 = t9 * fma(p.i6zz, t208 + t211, p.i6xx * (t209 + t210));
     let t217 = t2 * t5 * t7 * t8;
     let t218 = t3 * t4 * t7 * t8;
     let t219 = t2 * t4 * t7 * t8;
     let t220 = t3 * t5 * t7 * t8;
-    let t221 = t8 * (p.i6xx * (t0 * t37 + t1 * t134) + p.i6zz * (t0 * t138 + t1 * t140));
+    let t221 = t8
+        * fma(p.i6zz, fma(t1, t140, t0 * t138), p.i6xx * fma(t1, t134, t0 * t37));
     let t222 = t26 - t27;
     let t223 = t32 + t33;
     let t224 = t9
-        * (p.i6xx * (t0 * (t2 * t222 + t3 * t223) + t1 * (t3 * t28 + t2 * t223))
-            + p.i6zz * (t0 * (t2 * t28 + t3 * t34) + t1 * (t2 * t34 + t3 * t222)));
+        * fma(
+            p.i6zz,
+            fma(t1, fma(t3, t222, t2 * t34), t0 * fma(t3, t34, t2 * t28)),
+            p.i6xx * fma(t1, fma(t2, t223, t3 * t28), t0 * fma(t3, t223, t2 * t222)),
+        );
     let t225 = p.i6yy * t7 * (t18 - t17);
     let t226 = p.i6yy * t7 * t127;
     let t227 = p.i6yy * t6 * t141;
     let t228 = p.o6z * p.m6 * t2 * t4;
-    let t229 = -2.0 * t3 * (t77 + t84 - p.o6z * p.m6 * t5) - 2.0 * t228;
-    let t230 = p.o3z * (2.0 * p.o6z * p.m6 * t3 * t5 - 2.0 * t228);
+    let t229 = fma(-2.0, t228, -2.0 * t3 * fma(-p.o6z * p.m6, t5, t77 + t84));
+    let t230 = p.o3z * fma(-2.0, t228, 2.0 * p.o6z * p.m6 * t3 * t5);
     let t231 = t7 * t9 * t9 * t53;
     let t232 = t7 * t8 * t8 * t53;
     let t233 = p.i6yy * t7;
-    let t234 = 0.5 * t142 + 0.5 * t143;
-    let t235 = t144 + 0.5 * t145 + 0.5 * t146 + 0.5 * t147 - t148;
-    let t236 = 0.5 * t154 + 0.5 * t155 + 0.5 * t156 + 0.5 * t157;
-    let t237 = 0.5 * t162 + 0.5 * t163 + 0.5 * t164;
-    let t238 = t165 - t166 + 0.5 * t177 + 0.5 * t178 + 0.5 * t179;
-    let t239 = 0.5 * t181 - 0.5 * t180 + 0.5 * t182 + 0.5 * t192;
-    let t240 = 0.5 * t184 + 0.5 * t185 + 0.5 * t196 + 0.5 * t197;
-    let t241 = 0.5 * t187 + 0.5 * t188 + 0.5 * t195 + 0.5 * t212 + 0.5 * t213;
-    let t242 = 0.5 * t190 + 0.5 * t191 + 0.5 * t225;
-    let t243 = 0.5 * t184 + 0.5 * t185 + 0.5 * t202 + 0.5 * t204;
-    let t244 = 0.5 * t187 + 0.5 * t188 + 0.5 * t200 + 0.5 * t214 + 0.5 * t215;
-    let t245 = 0.5 * t190 + 0.5 * t191 + 0.5 * t226;
-    let t246 = 0.5 * t200 + 0.5 * t205 - 0.5 * t206 + 0.5 * t215 + 0.5 * t216;
-    let t247 = 0.5 * t207 + 0.5 * t226;
-    let t248 = 0.5 * t221 + 0.5 * t224 + 0.5 * t227;
-    let t249 = 0.5 * t180 + 0.5 * t181 + 0.5 * t182 - 0.5 * t192;
-    let t250 = 0.5 * t184 + 0.5 * t185 - 0.5 * t196 - 0.5 * t197;
-    let t251 = 0.5 * t187 + 0.5 * t188 - 0.5 * t195 - 0.5 * t212 - 0.5 * t213;
-    let t252 = 0.5 * t190 + 0.5 * t191 - 0.5 * t225;
-    let t253 = 0.5 * t230 - t79;
+    let t234 = fma(0.5, t143, 0.5 * t142);
+    let t235 = fma(0.5, t147, fma(0.5, t146, fma(0.5, t145, t144))) - t148;
+    let t236 = fma(0.5, t157, fma(0.5, t156, fma(0.5, t155, 0.5 * t154)));
+    let t237 = fma(0.5, t164, fma(0.5, t163, 0.5 * t162));
+    let t238 = fma(0.5, t179, fma(0.5, t178, fma(0.5, t177, t165 - t166)));
+    let t239 = fma(0.5, t192, fma(0.5, t182, fma(-0.5, t180, 0.5 * t181)));
+    let t240 = fma(0.5, t197, fma(0.5, t196, fma(0.5, t185, 0.5 * t184)));
+    let t0_f = fma(0.5, t212, fma(0.5, t195, fma(0.5, t188, 0.5 * t187)));
+    let t241 = fma(0.5, t213, t0_f);
+    let t242 = fma(0.5, t225, fma(0.5, t191, 0.5 * t190));
+    let t243 = fma(0.5, t204, fma(0.5, t202, fma(0.5, t185, 0.5 * t184)));
+    let t1_f = fma(0.5, t214, fma(0.5, t200, fma(0.5, t188, 0.5 * t187)));
+    let t244 = fma(0.5, t215, t1_f);
+    let t245 = fma(0.5, t226, fma(0.5, t191, 0.5 * t190));
+    let t2_f = fma(0.5, t215, fma(-0.5, t206, fma(0.5, t205, 0.5 * t200)));
+    let t246 = fma(0.5, t216, t2_f);
+    let t247 = fma(0.5, t226, 0.5 * t207);
+    let t248 = fma(0.5, t227, fma(0.5, t224, 0.5 * t221));
+    let t249 = fma(-0.5, t192, fma(0.5, t182, fma(0.5, t181, 0.5 * t180)));
+    let t250 = fma(-0.5, t197, fma(-0.5, t196, fma(0.5, t185, 0.5 * t184)));
+    let t3_f = fma(-0.5, t212, fma(-0.5, t195, fma(0.5, t188, 0.5 * t187)));
+    let t251 = fma(-0.5, t213, t3_f);
+    let t252 = fma(-0.5, t225, fma(0.5, t191, 0.5 * t190));
+    let t253 = fma(0.5, t230, -t79);
     let t254 = dq5 * t6 * t7 * t45;
     let t255 = dq6 * t7 * t7 * t167;
     let t256 = dq2 * p.o3z * t229;
-    let t257 = p.o3z * p.o6z * p.m6 * t16 - t79;
+    let t257 = fma(p.o3z * p.o6z * p.m6, t16, -t79);
     let t258 = dq2 * t6 * t7 * t45;
     let t259 = dq3 * t6 * t7 * t45;
     let t260 = dq4 * t6 * t7 * t45;
     let t261 = dq5 * t6 * t8 * t9 * t53;
-    let t262 = 0.5 * t232 - 0.5 * t231 - 0.5 * t233;
+    let t262 = fma(-0.5, t233, fma(-0.5, t231, 0.5 * t232));
     let t263 = dq6 * t262;
     let t264 = dq2 * t7 * t7 * t167;
     let t265 = dq3 * t7 * t7 * t167;
     let t266 = dq4 * t7 * t7 * t167;
     let t267 = dq5 * t262;
-    let t268 = 0.5 * t192 - 0.5 * t180 - 0.5 * t181 - 0.5 * t182;
-    let t269 = 0.5 * t184 + 0.5 * t185 - 0.5 * t202 - 0.5 * t204;
-    let t270 = 0.5 * t187 + 0.5 * t188 - 0.5 * t200 - 0.5 * t214 - 0.5 * t215;
-    let t271 = 0.5 * t190 + 0.5 * t191 - 0.5 * t226;
+    let t268 = fma(-0.5, t182, fma(-0.5, t181, fma(-0.5, t180, 0.5 * t192)));
+    let t269 = fma(-0.5, t204, fma(-0.5, t202, fma(0.5, t185, 0.5 * t184)));
+    let t4_f = fma(-0.5, t214, fma(-0.5, t200, fma(0.5, t188, 0.5 * t187)));
+    let t270 = fma(-0.5, t215, t4_f);
+    let t271 = fma(-0.5, t226, fma(0.5, t191, 0.5 * t190));
     let t272 = dq4 * p.o4z * p.o6z * p.m6 * t4;
     let t273 = dq2 * p.o4z * p.o6z * p.m6 * t4;
     let t274 = dq3 * p.o4z * p.o6z * p.m6 * t4;
-    let t275 = 0.5 * t196 - 0.5 * t184 - 0.5 * t185 + 0.5 * t197;
-    let t276 = 0.5 * t202 - 0.5 * t184 - 0.5 * t185 + 0.5 * t204;
-    let t277 = 0.5 * t205 - 0.5 * t200 - 0.5 * t206 - 0.5 * t215 - 0.5 * t216;
-    let t278 = 0.5 * t207 - 0.5 * t226;
-    let t279 = 0.5 * t195 - 0.5 * t187 - 0.5 * t188 + 0.5 * t212 + 0.5 * t213;
-    let t280 = 0.5 * t200 - 0.5 * t187 - 0.5 * t188 + 0.5 * t214 + 0.5 * t215;
-    let t281 = 0.5 * t200 - 0.5 * t205 + 0.5 * t206 + 0.5 * t215 + 0.5 * t216;
-    let t282 = 0.5 * t221 + 0.5 * t224 - 0.5 * t227;
-    let t283 = 0.5 * t232 - 0.5 * t231 + 0.5 * t233;
+    let t275 = fma(0.5, t197, fma(-0.5, t185, fma(-0.5, t184, 0.5 * t196)));
+    let t276 = fma(0.5, t204, fma(-0.5, t185, fma(-0.5, t184, 0.5 * t202)));
+    let t5_f = fma(-0.5, t215, fma(-0.5, t206, fma(-0.5, t200, 0.5 * t205)));
+    let t277 = fma(-0.5, t216, t5_f);
+    let t278 = fma(-0.5, t226, 0.5 * t207);
+    let t6_f = fma(0.5, t212, fma(-0.5, t188, fma(-0.5, t187, 0.5 * t195)));
+    let t279 = fma(0.5, t213, t6_f);
+    let t7_f = fma(0.5, t214, fma(-0.5, t188, fma(-0.5, t187, 0.5 * t200)));
+    let t280 = fma(0.5, t215, t7_f);
+    let t8_f = fma(0.5, t215, fma(0.5, t206, fma(-0.5, t205, 0.5 * t200)));
+    let t281 = fma(0.5, t216, t8_f);
+    let t282 = fma(-0.5, t227, fma(0.5, t224, 0.5 * t221));
+    let t283 = fma(0.5, t233, fma(-0.5, t231, 0.5 * t232));
     let t284 = dq6 * t283;
     let t285 = t165 - t166;
-    let t286 = 0.5 * t225 - 0.5 * t190 - 0.5 * t191;
-    let t287 = 0.5 * t226 - 0.5 * t190 - 0.5 * t191;
-    let t288 = 0.5 * t226 - 0.5 * t207;
-    let t289 = 0.5 * t227 - 0.5 * t221 - 0.5 * t224;
-    let t290 = 0.5 * t231 - 0.5 * t232 - 0.5 * t233;
+    let t286 = fma(-0.5, t191, fma(-0.5, t190, 0.5 * t225));
+    let t287 = fma(-0.5, t191, fma(-0.5, t190, 0.5 * t226));
+    let t288 = fma(-0.5, t207, 0.5 * t226);
+    let t289 = fma(-0.5, t224, fma(-0.5, t221, 0.5 * t227));
+    let t290 = fma(-0.5, t233, fma(-0.5, t232, 0.5 * t231));
     let t291 = dq5 * t290;
+    let t9_f = fma(dq5, t237, fma(dq4, t236, fma(dq3, t235, dq2 * t234)));
+    let t10_f = fma(
+        dq4,
+        t240,
+        fma(
+            dq3,
+            t239,
+            fma(
+                dq2,
+                fma(
+                    t0,
+                    fma(
+                        p.o2y * p.m2,
+                        p.c2z,
+                        fma(p.o3z, fma(p.o2y, t102, fma(p.o3y, t102, t103)), t110 + t115),
+                    ),
+                    -t180,
+                ),
+                dq1 * t234,
+            ),
+        ),
+    );
+    let t11_f = fma(dq4, t243, fma(dq3, t181 + t182, fma(dq2, t239, dq1 * t235)));
+    let t12_f = fma(
+        dq4,
+        fma(
+            p.o6z * p.m6,
+            fma(t0, fma(-t2 * t5, t22, t131), t203),
+            t7 * fma(t6, fma(t1, fma(t3 * t4, t63, -t120), t198), t201),
+        ),
+        fma(dq3, t243, fma(dq2, t240, dq1 * t236)),
+    );
+    let t13_f = fma(dq4, t246, fma(dq3, t244, fma(dq2, t241, dq1 * t237)));
+    let t14_f = fma(dq4, t247, fma(dq3, t245, fma(dq2, t242, dq1 * t238)));
+    let t15_f = fma(
+        fma(dq6, t247, fma(dq5, t246, t12_f)),
+        v[3],
+        fma(
+            fma(dq6, t245, fma(dq5, t244, t11_f)),
+            v[2],
+            fma(fma(dq6, t242, fma(dq5, t241, t10_f)), v[1], fma(dq6, t238, t9_f) * v[0]),
+        ),
+    );
+    let t16_f = fma(
+        dq5,
+        t251,
+        fma(dq4, t250, fma(dq3, t249, dq1 * fma(-0.5, t143, -0.5 * t142))),
+    );
+    let t17_f = fma(0.5, t256, fma(dq1, t249, fma(0.5, t255, t254)));
+    let t18_f = fma(dq2, t253, fma(dq1, t250, fma(0.5, t255, t254)));
+    let t19_f = fma(
+        fma(dq4 * p.o6z * p.m6, fma(-p.o4z, t4, p.o3z * t16), fma(dq3, t257, t18_f)),
+        v[3],
+        fma(
+            fma(
+                dq4,
+                t257,
+                fma(
+                    dq3,
+                    fma(
+                        -p.o3z * p.o4z * t3,
+                        t83,
+                        p.o3z * fma(-p.m3 * p.c3z, t3, p.o6z * p.m6 * t16),
+                    ),
+                    t17_f,
+                ),
+            ),
+            v[2],
+            fma(
+                fma(0.5, t255, fma(dq4, t253, 0.5 * dq3 * p.o3z * t229) + t254),
+                v[1],
+                fma(dq6, t252, t16_f) * v[0],
+            ),
+        ),
+    );
+    let t20_f = fma(
+        dq5,
+        t270,
+        fma(
+            dq4,
+            t269,
+            fma(
+                dq2,
+                t268,
+                dq1 * fma(-0.5, t147, fma(-0.5, t146, fma(-0.5, t145, t148 - t144))),
+            ),
+        ),
+    );
+    let t21_f = fma(
+        fma(dq1, t269, fma(0.5, t255, t254) - t272) - t273 - t274,
+        v[3],
+        fma(
+            fma(0.5, t255, t254) - t272,
+            v[2],
+            fma(
+                fma(dq1, t268, fma(-0.5, t256, fma(0.5, t255, t254))) - t272,
+                v[1],
+                fma(dq6, t271, t20_f) * v[0],
+            ),
+        ),
+    );
+    let t22_f = fma(
+        dq5,
+        t277,
+        fma(
+            dq3,
+            t276,
+            fma(
+                dq2,
+                t275,
+                dq1 * fma(-0.5, t157, fma(-0.5, t156, fma(-0.5, t155, -0.5 * t154))),
+            ),
+        ),
+    );
+    let t23_f = fma(
+        fma(0.5, t255, t254),
+        v[3],
+        fma(
+            fma(dq1, t276, fma(0.5, t255, t254) + t273 + t274),
+            v[2],
+            fma(
+                fma(
+                    dq2,
+                    fma(-0.5, t230, t79),
+                    fma(dq1, t275, fma(0.5, t255, t254) + t274),
+                ),
+                v[1],
+                fma(dq6, t278, t22_f) * v[0],
+            ),
+        ),
+    );
+    let t24_f = fma(
+        dq4,
+        t281,
+        fma(
+            dq3,
+            t280,
+            fma(dq2, t279, dq1 * fma(-0.5, t164, fma(-0.5, t163, -0.5 * t162))),
+        ),
+    );
+    let t25_f = fma(dq4, t283, fma(dq3, t283, fma(dq2, t283, dq1 * t282)));
+    let t26_f = fma(
+        fma(dq1, t281, t284 - t258 - t259 - t260),
+        v[3],
+        fma(
+            fma(dq1, t280, t284 - t258 - t259 - t260),
+            v[2],
+            fma(
+                fma(dq1, t279, -t258) - t259 - t260 + t284,
+                v[1],
+                fma(dq6, t282, t24_f) * v[0],
+            ),
+        ),
+    );
+    let t27_f = fma(
+        dq4,
+        t288,
+        fma(
+            dq3,
+            t287,
+            fma(
+                dq2,
+                t286,
+                dq1 * fma(-0.5, t179, fma(-0.5, t178, fma(-0.5, t177, t166 - t165))),
+            ),
+        ),
+    );
+    let t28_f = fma(-0.5, t266, fma(-0.5, t265, fma(-0.5, t264, t291)));
+    let t29_f = fma(-0.5, t266, fma(-0.5, t265, fma(-0.5, t264, t291)));
+    let t30_f = fma(dq4, t290, fma(dq3, t290, fma(dq2, t290, dq1 * t289)));
+    let t31_f = fma(
+        fma(dq1, t288, t29_f),
+        v[3],
+        fma(
+            fma(dq1, t287, t28_f),
+            v[2],
+            fma(
+                fma(-0.5, t266, fma(-0.5, t265, fma(-0.5, t264, dq1 * t286))) + t291,
+                v[1],
+                fma(dq5, t289, t27_f) * v[0],
+            ),
+        ),
+    );
     [
-        (dq2 * t234 + dq3 * t235 + dq4 * t236 + dq5 * t237 + dq6 * t238) * v[0]
-            + (dq1 * t234
-                + dq2
-                    * (t0
-                        * (t110 + t115 + p.o3z * (p.o3y * t102 + t103 + p.o2y * t102)
-                            + p.o2y * p.m2 * p.c2z) - t180) + dq3 * t239 + dq4 * t240
-                + dq5 * t241 + dq6 * t242) * v[1]
-            + (dq1 * t235 + dq2 * t239 + dq3 * (t181 + t182) + dq4 * t243 + dq5 * t244
-                + dq6 * t245) * v[2]
-            + (dq1 * t236 + dq2 * t240 + dq3 * t243
-                + dq4
-                    * (t7 * (t201 + t6 * (t198 + t1 * (t3 * t4 * t63 - t120)))
-                        + p.o6z * p.m6 * (t203 + t0 * (t131 - t2 * t5 * t22)))
-                + dq5 * t246 + dq6 * t247) * v[3]
-            + (dq1 * t237 + dq2 * t241 + dq3 * t244 + dq4 * t246
-                + dq5 * t9
-                    * (p.i6xx * (t0 * (t217 + t218) + t1 * (t219 - t220))
-                        + p.i6zz * (t0 * (-t217 - t218) + t1 * (t220 - t219)))
-                + dq6 * t248) * v[4]
-            + (dq1 * t238 + dq2 * t242 + dq3 * t245 + dq4 * t247 + dq5 * t248) * v[5],
-        (dq1 * (-0.5 * t142 - 0.5 * t143) + dq3 * t249 + dq4 * t250 + dq5 * t251
-            + dq6 * t252) * v[0]
-            + (0.5 * dq3 * p.o3z * t229 + dq4 * t253 + t254 + 0.5 * t255) * v[1]
-            + (t254 + 0.5 * t255 + dq1 * t249 + 0.5 * t256
-                + dq3
-                    * (p.o3z * (p.o6z * p.m6 * t16 - p.m3 * p.c3z * t3)
-                        - p.o3z * p.o4z * t3 * t83) + dq4 * t257) * v[2]
-            + (t254 + 0.5 * t255 + dq1 * t250 + dq2 * t253 + dq3 * t257
-                + dq4 * p.o6z * p.m6 * (p.o3z * t16 - p.o4z * t4)) * v[3]
-            + (dq1 * t251 + t258 + t259 + t260 + t261 + t263) * v[4]
-            + (dq1 * t252 + 0.5 * t264 + 0.5 * t265 + 0.5 * t266 + t267) * v[5],
-        (dq1 * (t148 - t144 - 0.5 * t145 - 0.5 * t146 - 0.5 * t147) + dq2 * t268
-            + dq4 * t269 + dq5 * t270 + dq6 * t271) * v[0]
-            + (t254 + 0.5 * t255 - 0.5 * t256 + dq1 * t268 - t272) * v[1]
-            + (t254 + 0.5 * t255 - t272) * v[2]
-            + (t254 + 0.5 * t255 - t272 + dq1 * t269 - t273 - t274) * v[3]
-            + (t258 + t259 + t260 + t261 + t263 + dq1 * t270) * v[4]
-            + (0.5 * t264 + 0.5 * t265 + 0.5 * t266 + t267 + dq1 * t271) * v[5],
-        (dq1 * (-0.5 * t154 - 0.5 * t155 - 0.5 * t156 - 0.5 * t157) + dq2 * t275
-            + dq3 * t276 + dq5 * t277 + dq6 * t278) * v[0]
-            + (t254 + 0.5 * t255 + t274 + dq1 * t275 + dq2 * (t79 - 0.5 * t230)) * v[1]
-            + (t254 + 0.5 * t255 + t273 + t274 + dq1 * t276) * v[2]
-            + (t254 + 0.5 * t255) * v[3]
-            + (t258 + t259 + t260 + t261 + t263 + dq1 * t277) * v[4]
-            + (0.5 * t264 + 0.5 * t265 + 0.5 * t266 + t267 + dq1 * t278) * v[5],
-        (dq1 * (-0.5 * t162 - 0.5 * t163 - 0.5 * t164) + dq2 * t279 + dq3 * t280
-            + dq4 * t281 + dq6 * t282) * v[0]
-            + (dq1 * t279 - t258 - t259 - t260 + t284) * v[1]
-            + (t284 - t258 - t259 - t260 + dq1 * t280) * v[2]
-            + (t284 - t258 - t259 - t260 + dq1 * t281) * v[3] + dq6 * t285 * v[4]
-            + (dq1 * t282 + dq2 * t283 + dq3 * t283 + dq4 * t283 + dq5 * t285) * v[5],
-        (dq1 * (t166 - t165 - 0.5 * t177 - 0.5 * t178 - 0.5 * t179) + dq2 * t286
-            + dq3 * t287 + dq4 * t288 + dq5 * t289) * v[0]
-            + (dq1 * t286 - 0.5 * t264 - 0.5 * t265 - 0.5 * t266 + t291) * v[1]
-            + (t291 - 0.5 * t264 - 0.5 * t265 - 0.5 * t266 + dq1 * t287) * v[2]
-            + (t291 - 0.5 * t264 - 0.5 * t265 - 0.5 * t266 + dq1 * t288) * v[3]
-            + (dq1 * t289 + dq2 * t290 + dq3 * t290 + dq4 * t290 + dq5 * (t166 - t165))
-                * v[4],
+        fma(
+            fma(dq5, t248, t14_f),
+            v[5],
+            fma(
+                fma(
+                    dq6,
+                    t248,
+                    fma(
+                        dq5 * t9,
+                        fma(
+                            p.i6zz,
+                            fma(t1, t220 - t219, t0 * (-t217 - t218)),
+                            p.i6xx * fma(t1, t219 - t220, t0 * (t217 + t218)),
+                        ),
+                        t13_f,
+                    ),
+                ),
+                v[4],
+                t15_f,
+            ),
+        ),
+        fma(
+            fma(0.5, t266, fma(0.5, t265, fma(0.5, t264, dq1 * t252))) + t267,
+            v[5],
+            fma(fma(dq1, t251, t258) + t259 + t260 + t261 + t263, v[4], t19_f),
+        ),
+        fma(
+            fma(dq1, t271, fma(0.5, t266, fma(0.5, t265, 0.5 * t264)) + t267),
+            v[5],
+            fma(fma(dq1, t270, t258 + t259 + t260 + t261 + t263), v[4], t21_f),
+        ),
+        fma(
+            fma(dq1, t278, fma(0.5, t266, fma(0.5, t265, 0.5 * t264)) + t267),
+            v[5],
+            fma(fma(dq1, t277, t258 + t259 + t260 + t261 + t263), v[4], t23_f),
+        ),
+        fma(fma(dq5, t285, t25_f), v[5], fma(dq6 * t285, v[4], t26_f)),
+        fma(fma(dq5, t166 - t165, t30_f), v[4], t31_f),
     ]
 }
 /// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
@@ -1308,21 +1989,21 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
     let t29 = t9 * t9;
     let t30 = p.i6zz * t9 * t9;
     let t31 = 1.0 - t29;
-    let t32 = p.i5xx - p.i5yy - p.i6yy + t30 + p.i6xx * t31;
+    let t32 = fma(p.i6xx, t31, p.i5xx - p.i5yy - p.i6yy + t30);
     let t33 = t7 * t7 * t32;
-    let t34 = 2.0 * t29 - 1.0;
+    let t34 = fma(2.0, t29, -1.0);
     let t35 = p.i6xx * t34;
-    let t36 = 1.0 - 2.0 * t29;
+    let t36 = fma(-2.0, t29, 1.0);
     let t37 = p.i6zz * t36;
     let t38 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t28 + t33 + t35 + t37;
     let t39 = t5 * t38;
     let t40 = p.i6zz - p.i6xx;
     let t41 = t4 * t6 * t8 * t9 * t40;
     let t42 = p.o4z * p.o6z * p.m6;
-    let t43 = t39 + 2.0 * t41 + t42;
+    let t43 = fma(2.0, t41, t39) + t42;
     let t44 = p.i6xx - p.i6zz;
-    let t45 = t4 * t38 + 2.0 * t5 * t6 * t8 * t9 * t44;
-    let t46 = p.i5yy - p.i5xx + p.i6yy - t30 + p.i6xx * (t29 - 1.0);
+    let t45 = fma(2.0 * t5 * t6 * t8 * t9, t44, t4 * t38);
+    let t46 = fma(p.i6xx, t29 - 1.0, p.i5yy - p.i5xx + p.i6yy - t30);
     let t47 = t7 * t7 * t46;
     let t48 = p.i6xx * t36;
     let t49 = p.i6zz * t34;
@@ -1332,9 +2013,9 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
     let t53 = -p.m4 - p.m5 - p.m6;
     let t54 = p.o4z * p.o4z * t53;
     let t55 = p.m3 * p.c3z;
-    let t56 = p.o4z * t53 - t55;
+    let t56 = fma(p.o4z, t53, -t55);
     let t57 = p.o4z * p.o6z * p.m6 * t4;
-    let t58 = t6 * t8 * t9 * t40 + t57;
+    let t58 = fma(t6 * t8 * t9, t40, t57);
     let t59 = p.m4 + p.m5 + p.m6;
     let t60 = p.o4z * t59;
     let t61 = p.o4z * p.o4z * t59;
@@ -1348,100 +2029,235 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
     let t69 = p.o3z * t65;
     let t70 = p.i6zz * t31;
     let t71 = -p.o2y - p.o3y - p.o5y;
-    let t72 = p.o4z * (t68 + p.o2y * t59 + p.o3y * t59)
-        + t7 * (t4 * t6 * t32 + t5 * t8 * t9 * t40) + p.o6z * p.m6 * t5 * t71
-        + p.m3 * p.c3z * (p.o2y + p.o3y);
+    let t72 = fma(
+        p.m3 * p.c3z,
+        p.o2y + p.o3y,
+        fma(
+            p.o6z * p.m6 * t5,
+            t71,
+            fma(
+                t7,
+                fma(t5 * t8 * t9, t40, t4 * t6 * t32),
+                p.o4z * fma(p.o3y, t59, fma(p.o2y, t59, t68)),
+            ),
+        ),
+    );
     let t73 = t2 * t72;
-    let t74 = t3 * (t7 * (t5 * t6 * t46 + t4 * t8 * t9 * t40) + p.o6z * p.m6 * t4 * t71);
+    let t74 = t3
+        * fma(p.o6z * p.m6 * t4, t71, t7 * fma(t4 * t8 * t9, t40, t5 * t6 * t46));
     let t75 = t0
-        * (t3 * t72
-            + t2
-                * (t7 * (t5 * t6 * t32 + t4 * t8 * t9 * t44) + p.o6z * p.m6 * t4 * t16));
-    let t76 = t1 * (t73 + t74 + p.o3z * (t66 + t68 + p.o2y * t65) + p.o2y * p.m2 * p.c2z)
-        + t75;
-    let t77 = t75 + t1 * (t73 + t74);
-    let t78 = t0 * t15 + t1 * (t10 + t11);
+        * fma(
+            t2,
+            fma(p.o6z * p.m6 * t4, t16, t7 * fma(t4 * t8 * t9, t44, t5 * t6 * t32)),
+            t3 * t72,
+        );
+    let t76 = fma(
+        t1,
+        fma(p.o2y * p.m2, p.c2z, fma(p.o3z, fma(p.o2y, t65, t66 + t68), t73 + t74)),
+        t75,
+    );
+    let t77 = fma(t1, t73 + t74, t75);
+    let t78 = fma(t1, t10 + t11, t0 * t15);
     let t79 = p.i6zz * t78;
-    let t80 = t7
-        * (t6
-            * (t0 * (t2 * t5 * t32 + t3 * t4 * t32)
-                + t1 * (t2 * t4 * t32 + t3 * t5 * t46))
-            + t8 * t9 * (p.i6xx * (t1 * t12 + t0 * (t13 - t14)) + t79))
-        + p.o6z * p.m6
-            * (t0 * (t2 * t4 * t16 + t3 * t5 * t71)
-                + t1 * (t2 * t5 * t71 + t3 * t4 * t71));
+    let t80 = fma(
+        p.o6z * p.m6,
+        fma(t1, fma(t3 * t4, t71, t2 * t5 * t71), t0 * fma(t3 * t5, t71, t2 * t4 * t16)),
+        t7
+            * fma(
+                t8 * t9,
+                fma(p.i6xx, fma(t0, t13 - t14, t1 * t12), t79),
+                t6
+                    * fma(
+                        t1,
+                        fma(t3 * t5, t46, t2 * t4 * t32),
+                        t0 * fma(t3 * t4, t32, t2 * t5 * t32),
+                    ),
+            ),
+    );
     let t81 = t17 + t18;
     let t82 = t20 - t21;
-    let t83 = t79
-        + t9
-            * (p.i6xx * (t0 * (t2 * t19 + t3 * t22) + t1 * (t2 * t22 + t3 * t81))
-                + p.i6zz * (t0 * (t2 * t81 + t3 * t82) + t1 * (t3 * t19 + t2 * t82)))
-        + p.i5zz * t78;
-    let t84 = t0 * t12 + t1 * t15;
+    let t83 = fma(
+        p.i5zz,
+        t78,
+        fma(
+            t9,
+            fma(
+                p.i6zz,
+                fma(t1, fma(t2, t82, t3 * t19), t0 * fma(t3, t82, t2 * t81)),
+                p.i6xx * fma(t1, fma(t3, t81, t2 * t22), t0 * fma(t3, t22, t2 * t19)),
+            ),
+            t79,
+        ),
+    );
+    let t84 = fma(t1, t15, t0 * t12);
     let t85 = p.o6z * p.m6 * t5;
-    let t86 = p.o4z * (t60 - 2.0 * t85);
-    let t87 = p.i3yy + p.i4yy + p.i5yy + p.i6yy + t25 + t28 + t33
-        + p.o4z * (t60 - 2.0 * t85 + p.o3z * t2 * t59)
-        + p.o3z * (p.o6z * p.m6 * t12 + p.m3 * p.c3z * t2);
-    let t88 = p.i4yy + p.i5yy + p.i6yy + t33
-        + p.o6z * p.m6 * (p.o6z - t26 + p.o3z * t12);
-    let t89 = p.i4yy + p.i5yy + p.i6yy + t33 + p.o6z * p.m6 * (p.o6z - t26);
+    let t86 = p.o4z * fma(-2.0, t85, t60);
+    let t87 = fma(
+        p.o3z,
+        fma(p.m3 * p.c3z, t2, p.o6z * p.m6 * t12),
+        fma(
+            p.o4z,
+            fma(p.o3z * t2, t59, fma(-2.0, t85, t60)),
+            p.i3yy + p.i4yy + p.i5yy + p.i6yy + t25 + t28 + t33,
+        ),
+    );
+    let t88 = fma(
+        p.o6z * p.m6,
+        fma(p.o3z, t12, p.o6z - t26),
+        p.i4yy + p.i5yy + p.i6yy + t33,
+    );
+    let t89 = fma(p.o6z * p.m6, p.o6z - t26, p.i4yy + p.i5yy + p.i6yy + t33);
     let t90 = t7 * t8 * t9 * t40 * v[4];
     let t91 = p.i6yy * t6 * v[5];
+    let t0_f = fma(
+        t5,
+        fma(2.0, t63, fma(2.0, t52, t51)),
+        fma(
+            t3,
+            fma(
+                2.0 * t2,
+                fma(
+                    t5,
+                    fma(2.0 * t5 * t6 * t8 * t9, t40, t4 * t50),
+                    fma(t6 * t8 * t9, t44, -t57),
+                ),
+                fma(
+                    -2.0,
+                    t62,
+                    t3
+                        * fma(
+                            2.0 * t5,
+                            t43,
+                            p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t25
+                                + t28 + t47 + t48 + t49 + t54,
+                        ),
+                ),
+            ),
+            fma(
+                t1,
+                fma(
+                    2.0 * t0,
+                    fma(
+                        t6 * t8 * t9,
+                        fma(p.i6zz, fma(2.0, t64, -1.0), p.i6xx * fma(-2.0, t64, 1.0)),
+                        t4 * (t51 + t63),
+                    ),
+                    fma(
+                        t1,
+                        fma(
+                            p.o3z,
+                            fma(2.0 * t2, t56, p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6)),
+                            fma(
+                                2.0 * t5,
+                                fma(p.o6z * p.m6, p.o4z + t24, fma(2.0, t41, t39)),
+                                p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx
+                                    - p.i5zz - t23 - t25 + t28 + t47 + t48 + t49 + t54,
+                            ),
+                        ),
+                        2.0 * t3
+                            * fma(
+                                t1,
+                                fma(
+                                    2.0 * t2,
+                                    t58,
+                                    t3
+                                        * (p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t25
+                                            - t28 + t33 + t35 + t37 + t61),
+                                ) + t62,
+                                fma(
+                                    t0,
+                                    fma(
+                                        2.0 * t3,
+                                        t58,
+                                        fma(
+                                            p.o3z,
+                                            t56,
+                                            t2
+                                                * (p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t25
+                                                    + t28 + t47 + t48 + t49 + t54),
+                                        ),
+                                    ),
+                                    t5
+                                        * fma(
+                                            2.0 * t1,
+                                            fma(t2, t45, t3 * fma(2.0, t52, t51 - t42)),
+                                            t0
+                                                * fma(
+                                                    p.o3z * p.o6z,
+                                                    p.m6,
+                                                    fma(2.0 * t3, t45, 2.0 * t2 * t43),
+                                                ),
+                                        ),
+                                ),
+                            ),
+                    ),
+                ),
+                p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t23 + t25 + t27 + t61,
+            ),
+        ),
+    );
+    let t1_f = fma(
+        p.o3y,
+        fma(2.0, t68, t66),
+        fma(
+            p.o3z,
+            fma(2.0 * t2, t55 + t60, t69),
+            fma(
+                p.o2y,
+                fma(2.0, t68, fma(2.0, t66, p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6))),
+                t0_f,
+            ),
+        ),
+    );
+    let t2_f = fma(
+        t80,
+        v[3],
+        fma(t77, v[2], fma(t76, v[1], (fma(p.o5y * p.o5y, t67, t1_f) + t70) * v[0])),
+    );
+    let t3_f = fma(
+        p.i3yy + p.i4yy + p.i5yy + p.i6yy + t25 + t28 + t33 + t86,
+        v[2],
+        fma(t87, v[1], fma(t77, v[0], t90 + t91)),
+    );
+    let t4_f = fma(t89, v[2], fma(t88, v[1], fma(t80, v[0], t90 + t91)));
+    let t5_f = fma(
+        t7 * t8 * t9 * t40,
+        v[3],
+        fma(t7 * t8 * t9 * t40, v[2], fma(t7 * t8 * t9 * t40, v[1], t83 * v[0])),
+    );
+    let t6_f = fma(
+        p.i6yy * t6,
+        v[3],
+        fma(p.i6yy * t6, v[2], fma(p.i6yy * t6, v[1], p.i6yy * t7 * t84 * v[0])),
+    );
     [
-        (p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t23 + t25 + t27 + t61
-            + t1
-                * (2.0 * t3
-                    * (t5
-                        * (t0 * (2.0 * t2 * t43 + 2.0 * t3 * t45 + p.o3z * p.o6z * p.m6)
-                            + 2.0 * t1 * (t3 * (t51 - t42 + 2.0 * t52) + t2 * t45))
-                        + t0
-                            * (t2
-                                * (p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t25
-                                    + t28 + t47 + t48 + t49 + t54) + p.o3z * t56
-                                + 2.0 * t3 * t58)
-                        + t1
-                            * (t3
-                                * (p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t25
-                                    - t28 + t33 + t35 + t37 + t61) + 2.0 * t2 * t58 + t62))
-                    + t1
-                        * (p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx
-                            - p.i5zz - t23 - t25 + t28 + t47 + t48 + t49 + t54
-                            + 2.0 * t5 * (t39 + 2.0 * t41 + p.o6z * p.m6 * (p.o4z + t24))
-                            + p.o3z
-                                * (p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6) + 2.0 * t2 * t56))
-                    + 2.0 * t0
-                        * (t4 * (t51 + t63)
-                            + t6 * t8 * t9
-                                * (p.i6xx * (1.0 - 2.0 * t64)
-                                    + p.i6zz * (2.0 * t64 - 1.0))))
-            + t3
-                * (t3
-                    * (p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t25 + t28
-                        + t47 + t48 + t49 + t54 + 2.0 * t5 * t43) - 2.0 * t62
-                    + 2.0 * t2
-                        * (t6 * t8 * t9 * t44 - t57
-                            + t5 * (t4 * t50 + 2.0 * t5 * t6 * t8 * t9 * t40)))
-            + t5 * (t51 + 2.0 * t52 + 2.0 * t63)
-            + p.o2y
-                * (p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6) + 2.0 * t66 + 2.0 * t68)
-            + p.o3z * (t69 + 2.0 * t2 * (t55 + t60)) + p.o3y * (t66 + 2.0 * t68)
-            + p.o5y * p.o5y * t67 + t70) * v[0] + t76 * v[1] + t77 * v[2] + t80 * v[3]
-            + t83 * v[4] + p.i6yy * t7 * t84 * v[5],
-        t76 * v[0]
-            + (p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t23 + t25 + t28 + t33
-                + p.o3z
-                    * (t69 + 2.0 * t2 * (t55 + t60 - t85) - 2.0 * p.o6z * p.m6 * t3 * t4)
-                + t86) * v[1] + t87 * v[2] + t88 * v[3] + t90 + t91,
-        t90 + t91 + t77 * v[0] + t87 * v[1]
-            + (p.i3yy + p.i4yy + p.i5yy + p.i6yy + t25 + t28 + t33 + t86) * v[2]
-            + t89 * v[3],
-        t90 + t91 + t80 * v[0] + t88 * v[1] + t89 * v[2]
-            + (p.i4yy + p.i5yy + p.i6yy + t28 + t33) * v[3],
-        t83 * v[0] + t7 * t8 * t9 * t40 * v[1] + t7 * t8 * t9 * t40 * v[2]
-            + t7 * t8 * t9 * t40 * v[3] + (p.i5zz + t27 + t70) * v[4],
-        p.i6yy * t7 * t84 * v[0] + p.i6yy * t6 * v[1] + p.i6yy * t6 * v[2]
-            + p.i6yy * t6 * v[3] + p.i6yy * v[5],
+        fma(p.i6yy * t7 * t84, v[5], fma(t83, v[4], t2_f)),
+        fma(
+            t88,
+            v[3],
+            fma(
+                t87,
+                v[2],
+                fma(
+                    fma(
+                        p.o3z,
+                        fma(
+                            -2.0 * p.o6z * p.m6 * t3,
+                            t4,
+                            fma(2.0 * t2, t55 + t60 - t85, t69),
+                        ),
+                        p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t23 + t25 + t28
+                            + t33,
+                    ) + t86,
+                    v[1],
+                    t76 * v[0],
+                ),
+            ),
+        ) + t90 + t91,
+        fma(t89, v[3], t3_f),
+        fma(p.i4yy + p.i5yy + p.i6yy + t28 + t33, v[3], t4_f),
+        fma(p.i5zz + t27 + t70, v[4], t5_f),
+        fma(p.i6yy, v[5], t6_f),
     ]
 }
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
@@ -1510,45 +2326,45 @@ pub fn state_matrices(
     let t47 = t9 * t9;
     let t48 = p.i6zz * t9 * t9;
     let t49 = 1.0 - t47;
-    let t50 = p.i5xx - p.i5yy - p.i6yy + t48 + p.i6xx * t49;
+    let t50 = fma(p.i6xx, t49, p.i5xx - p.i5yy - p.i6yy + t48);
     let t51 = t7 * t7 * t50;
-    let t52 = 2.0 * t47 - 1.0;
+    let t52 = fma(2.0, t47, -1.0);
     let t53 = p.i6xx * t52;
-    let t54 = 1.0 - 2.0 * t47;
+    let t54 = fma(-2.0, t47, 1.0);
     let t55 = p.i6zz * t54;
     let t56 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t46 + t51 + t53 + t55;
     let t57 = t5 * t56;
     let t58 = p.i6zz - p.i6xx;
     let t59 = t4 * t6 * t8 * t9 * t58;
     let t60 = p.o4z * p.o6z * p.m6;
-    let t61 = t57 + 2.0 * t59 + t60;
+    let t61 = fma(2.0, t59, t57) + t60;
     let t62 = t4 * t56;
     let t63 = p.i6xx - p.i6zz;
     let t64 = t5 * t6 * t8 * t9 * t63;
-    let t65 = t62 + 2.0 * t64;
+    let t65 = fma(2.0, t64, t62);
     let t66 = t3 * t65;
-    let t67 = 2.0 * t2 * t61 + 2.0 * t66 + p.o3z * p.o6z * p.m6;
-    let t68 = p.i5yy - p.i5xx + p.i6yy - t48 + p.i6xx * (t47 - 1.0);
+    let t67 = fma(p.o3z * p.o6z, p.m6, fma(2.0, t66, 2.0 * t2 * t61));
+    let t68 = fma(p.i6xx, t47 - 1.0, p.i5yy - p.i5xx + p.i6yy - t48);
     let t69 = t7 * t7 * t68;
     let t70 = p.i6xx * t54;
     let t71 = p.i6zz * t52;
     let t72 = p.i4xx - p.i4zz + p.i5xx - p.i5zz + t46 + t69 + t70 + t71;
     let t73 = t5 * t72;
     let t74 = t4 * t6 * t8 * t9 * t63;
-    let t75 = t73 - t60 + 2.0 * t74;
+    let t75 = fma(2.0, t74, t73 - t60);
     let t76 = t2 * t65;
-    let t77 = t3 * t75 + t76;
-    let t78 = t0 * t67 + 2.0 * t1 * t77;
+    let t77 = fma(t3, t75, t76);
+    let t78 = fma(2.0 * t1, t77, t0 * t67);
     let t79 = -p.m4 - p.m5 - p.m6;
     let t80 = p.o4z * p.o4z * t79;
     let t81 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t42 + t46 + t69 + t70
         + t71 + t80;
     let t82 = p.m3 * p.c3z;
-    let t83 = p.o4z * t79 - t82;
+    let t83 = fma(p.o4z, t79, -t82);
     let t84 = p.o4z * p.o6z * p.m6 * t4;
-    let t85 = t6 * t8 * t9 * t58 + t84;
+    let t85 = fma(t6 * t8 * t9, t58, t84);
     let t86 = t3 * t85;
-    let t87 = t2 * t81 + p.o3z * t83 + 2.0 * t86;
+    let t87 = fma(2.0, t86, fma(p.o3z, t83, t2 * t81));
     let t88 = p.m4 + p.m5 + p.m6;
     let t89 = p.o4z * t88;
     let t90 = p.o4z * p.o4z * t88;
@@ -1556,26 +2372,37 @@ pub fn state_matrices(
         + t55 + t90;
     let t92 = t2 * t85;
     let t93 = p.o3z * p.o6z * p.m6 * t4;
-    let t94 = t3 * t91 + 2.0 * t92 + t93;
-    let t95 = t5 * t78 + t0 * t87 + t1 * t94;
-    let t96 = t57 + 2.0 * t59 + p.o6z * p.m6 * (p.o4z + t41);
-    let t97 = p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t40
-        - t42 + t46 + t69 + t70 + t71 + t80 + 2.0 * t5 * t96
-        + p.o3z * (p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6) + 2.0 * t2 * t83);
+    let t94 = fma(2.0, t92, t3 * t91) + t93;
+    let t95 = fma(t1, t94, fma(t0, t87, t5 * t78));
+    let t96 = fma(p.o6z * p.m6, p.o4z + t41, fma(2.0, t59, t57));
+    let t97 = fma(
+        p.o3z,
+        fma(2.0 * t2, t83, p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6)),
+        fma(
+            2.0 * t5,
+            t96,
+            p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t40
+                - t42 + t46 + t69 + t70 + t71 + t80,
+        ),
+    );
     let t98 = p.o6z * p.m6 * (-p.o4z - t41);
     let t99 = t73 + t98;
     let t100 = t5 * t5;
-    let t101 = p.i6xx * (1.0 - 2.0 * t100) + p.i6zz * (2.0 * t100 - 1.0);
-    let t102 = t4 * t99 + t6 * t8 * t9 * t101;
-    let t103 = 2.0 * t3 * t95 + t1 * t97 + 2.0 * t0 * t102;
-    let t104 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t42 + t46 + t69
-        + t70 + t71 + t80 + 2.0 * t5 * t61;
+    let t101 = fma(p.i6zz, fma(2.0, t100, -1.0), p.i6xx * fma(-2.0, t100, 1.0));
+    let t102 = fma(t6 * t8 * t9, t101, t4 * t99);
+    let t103 = fma(2.0 * t0, t102, fma(t1, t97, 2.0 * t3 * t95));
+    let t104 = fma(
+        2.0 * t5,
+        t61,
+        p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t42 + t46 + t69 + t70 + t71
+            + t80,
+    );
     let t105 = t4 * t72;
     let t106 = t5 * t6 * t8 * t9 * t58;
-    let t107 = t105 + 2.0 * t106;
-    let t108 = t6 * t8 * t9 * t63 - t84 + t5 * t107;
-    let t109 = t3 * t104 - 2.0 * t93 + 2.0 * t2 * t108;
-    let t110 = t73 + 2.0 * t74 + 2.0 * t98;
+    let t107 = fma(2.0, t106, t105);
+    let t108 = fma(t5, t107, fma(t6 * t8 * t9, t63, -t84));
+    let t109 = fma(2.0 * t2, t108, fma(-2.0, t93, t3 * t104));
+    let t110 = fma(2.0, t98, fma(2.0, t74, t73));
     let t111 = p.m3 + p.m4 + p.m5 + p.m6;
     let t112 = p.o3y * t111;
     let t113 = p.m5 + p.m6;
@@ -1588,35 +2415,42 @@ pub fn state_matrices(
     let t120 = t118 + t119;
     let t121 = -p.o2y - p.o3y - p.o5y;
     let t122 = p.o6z * p.m6 * t5 * t121;
-    let t123 = p.o4z * (t114 + p.o2y * t88 + p.o3y * t88) + t7 * t120 + t122
-        + p.m3 * p.c3z * (p.o2y + p.o3y);
+    let t123 = fma(
+        p.m3 * p.c3z,
+        p.o2y + p.o3y,
+        fma(t7, t120, p.o4z * fma(p.o3y, t88, fma(p.o2y, t88, t114))) + t122,
+    );
     let t124 = t2 * t123;
     let t125 = t4 * t8 * t9 * t58;
-    let t126 = t5 * t6 * t68 + t125;
+    let t126 = fma(t5 * t6, t68, t125);
     let t127 = p.o6z * p.m6 * t4 * t121;
-    let t128 = t7 * t126 + t127;
+    let t128 = fma(t7, t126, t127);
     let t129 = t3 * t128;
-    let t130 = t124 + t129 + p.o3z * (t112 + t114 + p.o2y * t111) + p.o2y * p.m2 * p.c2z;
+    let t130 = fma(
+        p.o2y * p.m2,
+        p.c2z,
+        fma(p.o3z, fma(p.o2y, t111, t112 + t114), t124 + t129),
+    );
     let t131 = t3 * t123;
     let t132 = t5 * t6 * t50;
-    let t133 = t132 + t4 * t8 * t9 * t63;
-    let t134 = t7 * t133 + p.o6z * p.m6 * t4 * t22;
-    let t135 = t131 + t2 * t134;
+    let t133 = fma(t4 * t8 * t9, t63, t132);
+    let t134 = fma(p.o6z * p.m6 * t4, t22, t7 * t133);
+    let t135 = fma(t2, t134, t131);
     let t136 = t0 * t135;
     let t137 = t124 + t129;
     let t138 = t2 * t5 * t50;
     let t139 = t3 * t4 * t50;
     let t140 = t138 + t139;
     let t141 = t2 * t4 * t50;
-    let t142 = t141 + t3 * t5 * t68;
-    let t143 = t0 * t140 + t1 * t142;
+    let t142 = fma(t3 * t5, t68, t141);
+    let t143 = fma(t1, t142, t0 * t140);
     let t144 = t10 + t11;
-    let t145 = t18 + t1 * t144;
+    let t145 = fma(t1, t144, t18);
     let t146 = p.i6zz * t145;
-    let t147 = p.i6xx * (t17 + t0 * t15) + t146;
-    let t148 = t6 * t143 + t8 * t9 * t147;
+    let t147 = fma(p.i6xx, fma(t0, t15, t17), t146);
+    let t148 = fma(t8 * t9, t147, t6 * t143);
     let t149 = t3 * t5 * t121;
-    let t150 = t2 * t4 * t22 + t149;
+    let t150 = fma(t2 * t4, t22, t149);
     let t151 = t2 * t5 * t121;
     let t152 = t3 * t4 * t121;
     let t153 = t151 + t152;
@@ -1629,147 +2463,273 @@ pub fn state_matrices(
     let t160 = t157 + t159;
     let t161 = t2 * t158;
     let t162 = t38 + t161;
-    let t163 = p.i6xx * (t0 * t37 + t1 * t156) + p.i6zz * (t0 * t160 + t1 * t162);
+    let t163 = fma(p.i6zz, fma(t1, t162, t0 * t160), p.i6xx * fma(t1, t156, t0 * t37));
     let t164 = t20 + t21;
     let t165 = p.o6z * p.m6 * t5;
     let t166 = t82 + t89 - t165;
-    let t167 = p.o4z * (t89 - 2.0 * t165);
+    let t167 = p.o4z * fma(-2.0, t165, t89);
     let t168 = t7 * t8 * t9 * t58;
     let t169 = t0 * t103;
     let t170 = t1
-        * (2.0 * t3 * (t5 * (2.0 * t0 * t77 - t1 * t67) - t1 * t87 + t0 * t94) + t0 * t97
-            - 2.0 * t1 * t102);
+        * fma(
+            -2.0 * t1,
+            t102,
+            fma(
+                t0,
+                t97,
+                2.0 * t3
+                    * fma(t0, t94, fma(-t1, t87, t5 * fma(-t1, t67, 2.0 * t0 * t77))),
+            ),
+        );
     let t171 = p.o3z * p.o6z * p.m6 * t3 * t5;
     let t172 = t1
-        * (2.0 * t2 * t95
-            + 2.0 * t3
-                * (t5 * (t0 * (2.0 * t76 - 2.0 * t3 * t61) + 2.0 * t1 * (t2 * t75 - t66))
-                    + t0 * (2.0 * t92 - t3 * t81) + t1 * (t2 * t91 - 2.0 * t86))
-            + t1 * (-2.0 * t171 - 2.0 * p.o3z * t3 * t83)
-            + 2.0 * p.o3z * p.o6z * p.m6 * t0 * t3 * t4);
+        * fma(
+            2.0 * p.o3z * p.o6z * p.m6 * t0 * t3,
+            t4,
+            fma(
+                t1,
+                fma(-2.0 * p.o3z * t3, t83, -2.0 * t171),
+                fma(
+                    2.0 * t3,
+                    fma(
+                        t1,
+                        fma(-2.0, t86, t2 * t91),
+                        fma(
+                            t0,
+                            fma(-t3, t81, 2.0 * t92),
+                            t5
+                                * fma(
+                                    2.0 * t1,
+                                    fma(t2, t75, -t66),
+                                    t0 * fma(-2.0 * t3, t61, 2.0 * t76),
+                                ),
+                        ),
+                    ),
+                    2.0 * t2 * t95,
+                ),
+            ),
+        );
     let t173 = t2 * t109;
-    let t174 = t3 * (t2 * t104 - 2.0 * t3 * t108);
+    let t174 = t3 * fma(-2.0 * t3, t108, t2 * t104);
     let t175 = p.o3z * t3 * t116;
-    let t176 = t62 - 2.0 * t106;
-    let t177 = 2.0 * t74 - t57;
-    let t178 = t105 - 2.0 * t64;
+    let t176 = fma(-2.0, t106, t62);
+    let t177 = fma(2.0, t74, -t57);
+    let t178 = fma(-2.0, t64, t105);
     let t179 = p.o3z * p.o6z * p.m6 * t5;
     let t180 = t5 * t176;
     let t181 = t1
-        * (2.0 * t3
-            * (t4 * t78
-                + t5
-                    * (t0 * (2.0 * t2 * t176 + 2.0 * t3 * t177)
-                        + 2.0 * t1 * (t3 * t178 + t2 * t177))
-                - 2.0 * p.o4z * p.o6z * p.m6 * t0 * t3 * t5
-                + t1 * (-2.0 * p.o4z * p.o6z * p.m6 * t2 * t5 - t179))
-            + t1 * (2.0 * t4 * t96 + 2.0 * t180)
-            + 2.0 * t0
-                * (t4 * t4 * t72 - t5 * t99
-                    + t6 * t8 * t9 * (4.0 * p.i6zz * t4 * t5 - 4.0 * p.i6xx * t4 * t5)));
+        * fma(
+            2.0 * t0,
+            fma(
+                t6 * t8 * t9,
+                fma(-4.0 * p.i6xx * t4, t5, 4.0 * p.i6zz * t4 * t5),
+                fma(-t5, t99, t4 * t4 * t72),
+            ),
+            fma(
+                t1,
+                fma(2.0, t180, 2.0 * t4 * t96),
+                2.0 * t3
+                    * fma(
+                        t1,
+                        -2.0 * p.o4z * p.o6z * p.m6 * t2 * t5 - t179,
+                        fma(
+                            -2.0 * p.o4z * p.o6z * p.m6 * t0 * t3,
+                            t5,
+                            fma(
+                                t5,
+                                fma(
+                                    2.0 * t1,
+                                    fma(t2, t177, t3 * t178),
+                                    t0 * fma(2.0 * t3, t177, 2.0 * t2 * t176),
+                                ),
+                                t4 * t78,
+                            ),
+                        ),
+                    ),
+            ),
+        );
     let t182 = t3
-        * (2.0 * t179 + t3 * (2.0 * t180 + 2.0 * t4 * t61)
-            + 2.0 * t2
-                * (p.o4z * p.o6z * p.m6 * t5 + t4 * t107 + t5 * (2.0 * t59 - t73)));
+        * fma(
+            2.0 * t2,
+            fma(t5, fma(2.0, t59, -t73), fma(t4, t107, p.o4z * p.o6z * p.m6 * t5)),
+            fma(t3, fma(2.0 * t4, t61, 2.0 * t180), 2.0 * t179),
+        );
     let t183 = t4 * t110;
     let t184 = t5 * t178;
-    let t185 = 2.0 * t5 * t6 * t7 * t50 - 2.0 * t4 * t7 * t8 * t9 * t58;
-    let t186 = 2.0 * t4 * t6 * t7 * t50 - 2.0 * t5 * t7 * t8 * t9 * t63;
-    let t187 = 2.0 * t5 * t6 * t7 * t68 - 2.0 * t4 * t7 * t8 * t9 * t63;
-    let t188 = 2.0 * t6 * t7 * t68 + 2.0 * t5 * t185;
+    let t185 = fma(-2.0 * t4 * t7 * t8 * t9, t58, 2.0 * t5 * t6 * t7 * t50);
+    let t186 = fma(-2.0 * t5 * t7 * t8 * t9, t63, 2.0 * t4 * t6 * t7 * t50);
+    let t187 = fma(-2.0 * t4 * t7 * t8 * t9, t63, 2.0 * t5 * t6 * t7 * t68);
+    let t188 = fma(2.0 * t5, t185, 2.0 * t6 * t7 * t68);
     let t189 = t1
-        * (2.0 * t3
-            * (t5
-                * (t0 * (2.0 * t2 * t185 + 2.0 * t3 * t186)
-                    + 2.0 * t1 * (t3 * t187 + t2 * t186))
-                + t0 * (2.0 * t2 * t6 * t7 * t68 - 2.0 * t3 * t7 * t8 * t9 * t58)
-                + t1 * (2.0 * t3 * t6 * t7 * t50 - 2.0 * t2 * t7 * t8 * t9 * t58))
-            + t1 * t188
-            + 2.0 * t0 * (2.0 * t4 * t5 * t6 * t7 * t68 - t7 * t8 * t9 * t101));
+        * fma(
+            2.0 * t0,
+            fma(-t7 * t8 * t9, t101, 2.0 * t4 * t5 * t6 * t7 * t68),
+            fma(
+                t1,
+                t188,
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(-2.0 * t2 * t7 * t8 * t9, t58, 2.0 * t3 * t6 * t7 * t50),
+                        fma(
+                            t0,
+                            fma(-2.0 * t3 * t7 * t8 * t9, t58, 2.0 * t2 * t6 * t7 * t68),
+                            t5
+                                * fma(
+                                    2.0 * t1,
+                                    fma(t2, t186, t3 * t187),
+                                    t0 * fma(2.0 * t3, t186, 2.0 * t2 * t185),
+                                ),
+                        ),
+                    ),
+            ),
+        );
     let t190 = t3
-        * (t3 * t188
-            + 2.0 * t2
-                * (t5 * (2.0 * t4 * t6 * t7 * t68 - 2.0 * t5 * t7 * t8 * t9 * t58)
-                    - t7 * t8 * t9 * t63));
+        * fma(
+            2.0 * t2,
+            fma(
+                -t7 * t8 * t9,
+                t63,
+                t5 * fma(-2.0 * t5 * t7 * t8 * t9, t58, 2.0 * t4 * t6 * t7 * t68),
+            ),
+            t3 * t188,
+        );
     let t191 = t5 * t187;
     let t192 = p.i6xx * t8 * t9;
     let t193 = p.i6zz * t8 * t9;
-    let t194 = 2.0 * t193 - 2.0 * t192;
-    let t195 = 4.0 * t192 - 4.0 * t193 + t7 * t7 * t194;
-    let t196 = t5 * t195 - 2.0 * t4 * t6 * t9 * t9 * t58 + 2.0 * t4 * t6 * t8 * t8 * t58;
-    let t197 = t4 * t195 - 2.0 * t5 * t6 * t9 * t9 * t63 + 2.0 * t5 * t6 * t8 * t8 * t63;
-    let t198 = 2.0 * t192 - 2.0 * t193;
+    let t194 = fma(-2.0, t192, 2.0 * t193);
+    let t195 = fma(t7 * t7, t194, fma(-4.0, t193, 4.0 * t192));
+    let t196 = fma(
+        2.0 * t4 * t6 * t8 * t8,
+        t58,
+        fma(-2.0 * t4 * t6 * t9 * t9, t58, t5 * t195),
+    );
+    let t197 = fma(
+        2.0 * t5 * t6 * t8 * t8,
+        t63,
+        fma(-2.0 * t5 * t6 * t9 * t9, t63, t4 * t195),
+    );
+    let t198 = fma(-2.0, t193, 2.0 * t192);
     let t199 = t7 * t7 * t198;
-    let t200 = 4.0 * t193 - 4.0 * t192 + t199;
-    let t201 = t5 * t200 - 2.0 * t4 * t6 * t9 * t9 * t63 + 2.0 * t4 * t6 * t8 * t8 * t63;
-    let t202 = t6 * t8 * t8 * t58 - t6 * t9 * t9 * t58;
-    let t203 = 4.0 * t193 - 4.0 * t192 + t199 + 2.0 * t5 * t196;
+    let t200 = fma(-4.0, t192, 4.0 * t193) + t199;
+    let t201 = fma(
+        2.0 * t4 * t6 * t8 * t8,
+        t63,
+        fma(-2.0 * t4 * t6 * t9 * t9, t63, t5 * t200),
+    );
+    let t202 = fma(-t6 * t9 * t9, t58, t6 * t8 * t8 * t58);
+    let t203 = fma(2.0 * t5, t196, fma(-4.0, t192, 4.0 * t193) + t199);
     let t204 = t1
-        * (2.0 * t3
-            * (t5
-                * (t0 * (2.0 * t2 * t196 + 2.0 * t3 * t197)
-                    + 2.0 * t1 * (t3 * t201 + t2 * t197))
-                + t0 * (t2 * t200 + 2.0 * t3 * t202)
-                + t1 * (t3 * t195 + 2.0 * t2 * t202)) + t1 * t203
-            + 2.0 * t0 * (t4 * t5 * t200 - t6 * t9 * t9 * t101 + t6 * t8 * t8 * t101));
+        * fma(
+            2.0 * t0,
+            fma(t6 * t8 * t8, t101, fma(-t6 * t9 * t9, t101, t4 * t5 * t200)),
+            fma(
+                t1,
+                t203,
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(2.0 * t2, t202, t3 * t195),
+                        fma(
+                            t0,
+                            fma(2.0 * t3, t202, t2 * t200),
+                            t5
+                                * fma(
+                                    2.0 * t1,
+                                    fma(t2, t197, t3 * t201),
+                                    t0 * fma(2.0 * t3, t197, 2.0 * t2 * t196),
+                                ),
+                        ),
+                    ),
+            ),
+        );
     let t205 = t3
-        * (t3 * t203
-            + 2.0 * t2
-                * (t6 * t8 * t8 * t63 - t6 * t9 * t9 * t63
-                    + t5
-                        * (t4 * t200 - 2.0 * t5 * t6 * t9 * t9 * t58
-                            + 2.0 * t5 * t6 * t8 * t8 * t58)));
+        * fma(
+            2.0 * t2,
+            fma(
+                t5,
+                fma(
+                    2.0 * t5 * t6 * t8 * t8,
+                    t58,
+                    fma(-2.0 * t5 * t6 * t9 * t9, t58, t4 * t200),
+                ),
+                fma(-t6 * t9 * t9, t63, t6 * t8 * t8 * t63),
+            ),
+            t3 * t203,
+        );
     let t206 = t5 * t201;
     let t207 = t1 * t135;
-    let t208 = t1 * (t2 * t128 - t131);
-    let t209 = t0 * (t124 - t3 * t134);
-    let t210 = t127 + t7 * (t125 - t132);
-    let t211 = t1 * (t2 * t210 + t3 * (t7 * (t4 * t6 * t68 - t119) - t122));
+    let t208 = t1 * fma(t2, t128, -t131);
+    let t209 = t0 * fma(-t3, t134, t124);
+    let t210 = fma(t7, t125 - t132, t127);
+    let t211 = t1 * fma(t3, fma(t7, fma(t4 * t6, t68, -t119), -t122), t2 * t210);
     let t212 = t0
-        * (t3 * t210
-            + t2 * (t7 * (t118 - t5 * t8 * t9 * t63) - p.o6z * p.m6 * t5 * t22));
-    let t213 = t6 * t120 - t4 * t7 * t7 * t50;
-    let t214 = t1 * (t2 * t213 + t3 * (t6 * t126 - t5 * t7 * t7 * t68));
-    let t215 = t0 * (t3 * t213 + t2 * (t6 * t133 - t5 * t7 * t7 * t50));
-    let t216 = t4 * t6 * t194 - t5 * t9 * t9 * t58 + t5 * t8 * t8 * t58;
+        * fma(
+            t2,
+            fma(-p.o6z * p.m6 * t5, t22, t7 * fma(-t5 * t8 * t9, t63, t118)),
+            t3 * t210,
+        );
+    let t213 = fma(-t4 * t7 * t7, t50, t6 * t120);
+    let t214 = t1 * fma(t3, fma(-t5 * t7 * t7, t68, t6 * t126), t2 * t213);
+    let t215 = t0 * fma(t2, fma(-t5 * t7 * t7, t50, t6 * t133), t3 * t213);
+    let t216 = fma(t5 * t8 * t8, t58, fma(-t5 * t9 * t9, t58, t4 * t6 * t194));
     let t217 = t1
-        * (t2 * t7 * t216
-            + t3 * t7 * (t5 * t6 * t198 - t4 * t9 * t9 * t58 + t4 * t8 * t8 * t58));
+        * fma(
+            t3 * t7,
+            fma(t4 * t8 * t8, t58, fma(-t4 * t9 * t9, t58, t5 * t6 * t198)),
+            t2 * t7 * t216,
+        );
     let t218 = t0
-        * (t3 * t7 * t216
-            + t2 * t7 * (t5 * t6 * t194 - t4 * t9 * t9 * t63 + t4 * t8 * t8 * t63));
+        * fma(
+            t2 * t7,
+            fma(t4 * t8 * t8, t63, fma(-t4 * t9 * t9, t63, t5 * t6 * t194)),
+            t3 * t7 * t216,
+        );
     let t219 = t0 * t137;
     let t220 = t0 * t144;
     let t221 = t220 - t21;
     let t222 = p.i6zz * t221;
     let t223 = t7
-        * (t6 * (t0 * t142 - t1 * t140) + t8 * t9 * (p.i6xx * (t20 - t19) + t222));
-    let t224 = p.o6z * p.m6 * (t0 * t153 - t1 * t150);
-    let t225 = t0 * (t141 - t3 * t5 * t50);
+        * fma(t8 * t9, fma(p.i6xx, t20 - t19, t222), t6 * fma(-t1, t140, t0 * t142));
+    let t224 = p.o6z * p.m6 * fma(-t1, t150, t0 * t153);
+    let t225 = t0 * fma(-t3 * t5, t50, t141);
     let t226 = t19 + t220;
     let t227 = p.i6zz * t226;
-    let t228 = t8 * t9 * (p.i6xx * t164 + t227);
-    let t229 = t7 * (t6 * (t225 + t1 * (t2 * t5 * t68 - t139)) + t228);
-    let t230 = t1 * (t2 * t4 * t121 - t149);
-    let t231 = p.o6z * p.m6 * (t0 * (t151 - t3 * t4 * t22) + t230);
+    let t228 = t8 * t9 * fma(p.i6xx, t164, t227);
+    let t229 = t7 * fma(t6, fma(t1, fma(t2 * t5, t68, -t139), t225), t228);
+    let t230 = t1 * fma(t2 * t4, t121, -t149);
+    let t231 = p.o6z * p.m6 * fma(t0, fma(-t3 * t4, t22, t151), t230);
     let t232 = t6 * t148;
     let t233 = t7 * t7 * t143;
     let t234 = t7
-        * (t6
-            * (t0 * (t2 * t5 * t194 + t3 * t4 * t194)
-                + t1 * (t2 * t4 * t194 + t3 * t5 * t198)) - t9 * t9 * t147
-            + t8 * t8 * t147);
+        * fma(
+            t8 * t8,
+            t147,
+            fma(
+                -t9 * t9,
+                t147,
+                t6
+                    * fma(
+                        t1,
+                        fma(t3 * t5, t198, t2 * t4 * t194),
+                        t0 * fma(t3 * t4, t194, t2 * t5 * t194),
+                    ),
+            ),
+        );
     let t235 = t1 * t37;
     let t236 = t0 * t156;
     let t237 = t1 * t160;
     let t238 = t0 * t162;
-    let t239 = t9 * (p.i6xx * (t236 - t235) + p.i6zz * (t238 - t237));
+    let t239 = t9 * fma(p.i6zz, t238 - t237, p.i6xx * (t236 - t235));
     let t240 = p.i5zz * t221;
     let t241 = t9
-        * (p.i6xx * (t0 * (t39 - t38) + t1 * (t157 - t36))
-            + p.i6zz * (t0 * (t161 - t155) + t1 * (t35 - t159)));
+        * fma(
+            p.i6zz,
+            fma(t1, t35 - t159, t0 * (t161 - t155)),
+            p.i6xx * fma(t1, t157 - t36, t0 * (t39 - t38)),
+        );
     let t242 = p.i5zz * t226;
-    let t243 = t9 * (p.i6xx * (t236 + t237) + p.i6zz * (t235 + t238));
+    let t243 = t9 * fma(p.i6zz, t235 + t238, p.i6xx * (t236 + t237));
     let t244 = t2 * t5 * t7 * t8;
     let t245 = t3 * t4 * t7 * t8;
     let t246 = t2 * t4 * t7 * t8;
@@ -1778,257 +2738,509 @@ pub fn state_matrices(
     let t249 = t26 - t27;
     let t250 = t32 + t33;
     let t251 = t9
-        * (p.i6xx * (t0 * (t2 * t249 + t3 * t250) + t1 * (t3 * t28 + t2 * t250))
-            + p.i6zz * (t0 * (t2 * t28 + t3 * t34) + t1 * (t2 * t34 + t3 * t249)));
+        * fma(
+            p.i6zz,
+            fma(t1, fma(t3, t249, t2 * t34), t0 * fma(t3, t34, t2 * t28)),
+            p.i6xx * fma(t1, fma(t2, t250, t3 * t28), t0 * fma(t3, t250, t2 * t249)),
+        );
     let t252 = p.i6yy * t7 * (t18 - t17);
     let t253 = p.i6yy * t7 * t145;
     let t254 = p.i6yy * t6 * t164;
     let t255 = p.o6z * p.m6 * t2 * t4;
-    let t256 = -2.0 * t3 * t166 - 2.0 * t255;
-    let t257 = p.o3z * (2.0 * p.o6z * p.m6 * t3 * t5 - 2.0 * t255);
+    let t256 = fma(-2.0, t255, -2.0 * t3 * t166);
+    let t257 = p.o3z * fma(-2.0, t255, 2.0 * p.o6z * p.m6 * t3 * t5);
     let t258 = t7 * t9 * t9 * t58;
     let t259 = t7 * t8 * t8 * t58;
     let t260 = p.i6yy * t7;
-    let t261 = 0.5 * t169 + 0.5 * t170;
-    let t262 = t171 + 0.5 * t172 + 0.5 * t173 + 0.5 * t174 - t175;
-    let t263 = 0.5 * t181 + 0.5 * t182 + 0.5 * t183 + 0.5 * t184;
-    let t264 = 0.5 * t189 + 0.5 * t190 + 0.5 * t191;
-    let t265 = t192 - t193 + 0.5 * t204 + 0.5 * t205 + 0.5 * t206;
-    let t266 = 0.5 * t208 - 0.5 * t207 + 0.5 * t209 + 0.5 * t219;
-    let t267 = 0.5 * t211 + 0.5 * t212 + 0.5 * t223 + 0.5 * t224;
-    let t268 = 0.5 * t214 + 0.5 * t215 + 0.5 * t222 + 0.5 * t239 + 0.5 * t240;
-    let t269 = 0.5 * t217 + 0.5 * t218 + 0.5 * t252;
-    let t270 = 0.5 * t211 + 0.5 * t212 + 0.5 * t229 + 0.5 * t231;
-    let t271 = 0.5 * t214 + 0.5 * t215 + 0.5 * t227 + 0.5 * t241 + 0.5 * t242;
-    let t272 = 0.5 * t217 + 0.5 * t218 + 0.5 * t253;
-    let t273 = 0.5 * t227 + 0.5 * t232 - 0.5 * t233 + 0.5 * t242 + 0.5 * t243;
-    let t274 = 0.5 * t234 + 0.5 * t253;
-    let t275 = 0.5 * t248 + 0.5 * t251 + 0.5 * t254;
-    let t276 = 0.5 * t207 + 0.5 * t208 + 0.5 * t209 - 0.5 * t219;
-    let t277 = 0.5 * t211 + 0.5 * t212 - 0.5 * t223 - 0.5 * t224;
-    let t278 = 0.5 * t214 + 0.5 * t215 - 0.5 * t222 - 0.5 * t239 - 0.5 * t240;
-    let t279 = 0.5 * t217 + 0.5 * t218 - 0.5 * t252;
-    let t280 = 0.5 * t257 - t84;
+    let t261 = fma(0.5, t170, 0.5 * t169);
+    let t262 = fma(0.5, t174, fma(0.5, t173, fma(0.5, t172, t171))) - t175;
+    let t263 = fma(0.5, t184, fma(0.5, t183, fma(0.5, t182, 0.5 * t181)));
+    let t264 = fma(0.5, t191, fma(0.5, t190, 0.5 * t189));
+    let t265 = fma(0.5, t206, fma(0.5, t205, fma(0.5, t204, t192 - t193)));
+    let t266 = fma(0.5, t219, fma(0.5, t209, fma(-0.5, t207, 0.5 * t208)));
+    let t267 = fma(0.5, t224, fma(0.5, t223, fma(0.5, t212, 0.5 * t211)));
+    let t0_f = fma(0.5, t239, fma(0.5, t222, fma(0.5, t215, 0.5 * t214)));
+    let t268 = fma(0.5, t240, t0_f);
+    let t269 = fma(0.5, t252, fma(0.5, t218, 0.5 * t217));
+    let t270 = fma(0.5, t231, fma(0.5, t229, fma(0.5, t212, 0.5 * t211)));
+    let t1_f = fma(0.5, t241, fma(0.5, t227, fma(0.5, t215, 0.5 * t214)));
+    let t271 = fma(0.5, t242, t1_f);
+    let t272 = fma(0.5, t253, fma(0.5, t218, 0.5 * t217));
+    let t2_f = fma(0.5, t242, fma(-0.5, t233, fma(0.5, t232, 0.5 * t227)));
+    let t273 = fma(0.5, t243, t2_f);
+    let t274 = fma(0.5, t253, 0.5 * t234);
+    let t275 = fma(0.5, t254, fma(0.5, t251, 0.5 * t248));
+    let t276 = fma(-0.5, t219, fma(0.5, t209, fma(0.5, t208, 0.5 * t207)));
+    let t277 = fma(-0.5, t224, fma(-0.5, t223, fma(0.5, t212, 0.5 * t211)));
+    let t3_f = fma(-0.5, t239, fma(-0.5, t222, fma(0.5, t215, 0.5 * t214)));
+    let t278 = fma(-0.5, t240, t3_f);
+    let t279 = fma(-0.5, t252, fma(0.5, t218, 0.5 * t217));
+    let t280 = fma(0.5, t257, -t84);
     let t281 = dq5 * t6 * t7 * t50;
     let t282 = dq6 * t7 * t7 * t194;
     let t283 = dq2 * p.o3z * t256;
-    let t284 = p.o3z * p.o6z * p.m6 * t16 - t84;
+    let t284 = fma(p.o3z * p.o6z * p.m6, t16, -t84);
     let t285 = dq2 * t6 * t7 * t50;
     let t286 = dq3 * t6 * t7 * t50;
     let t287 = dq4 * t6 * t7 * t50;
     let t288 = dq5 * t6 * t8 * t9 * t58;
-    let t289 = 0.5 * t259 - 0.5 * t258 - 0.5 * t260;
+    let t289 = fma(-0.5, t260, fma(-0.5, t258, 0.5 * t259));
     let t290 = dq6 * t289;
     let t291 = dq2 * t7 * t7 * t194;
     let t292 = dq3 * t7 * t7 * t194;
     let t293 = dq4 * t7 * t7 * t194;
     let t294 = dq5 * t289;
-    let t295 = 0.5 * t219 - 0.5 * t207 - 0.5 * t208 - 0.5 * t209;
-    let t296 = 0.5 * t211 + 0.5 * t212 - 0.5 * t229 - 0.5 * t231;
-    let t297 = 0.5 * t214 + 0.5 * t215 - 0.5 * t227 - 0.5 * t241 - 0.5 * t242;
-    let t298 = 0.5 * t217 + 0.5 * t218 - 0.5 * t253;
+    let t295 = fma(-0.5, t209, fma(-0.5, t208, fma(-0.5, t207, 0.5 * t219)));
+    let t296 = fma(-0.5, t231, fma(-0.5, t229, fma(0.5, t212, 0.5 * t211)));
+    let t4_f = fma(-0.5, t241, fma(-0.5, t227, fma(0.5, t215, 0.5 * t214)));
+    let t297 = fma(-0.5, t242, t4_f);
+    let t298 = fma(-0.5, t253, fma(0.5, t218, 0.5 * t217));
     let t299 = dq4 * p.o4z * p.o6z * p.m6 * t4;
     let t300 = dq2 * p.o4z * p.o6z * p.m6 * t4;
     let t301 = dq3 * p.o4z * p.o6z * p.m6 * t4;
-    let t302 = 0.5 * t223 - 0.5 * t211 - 0.5 * t212 + 0.5 * t224;
-    let t303 = 0.5 * t229 - 0.5 * t211 - 0.5 * t212 + 0.5 * t231;
-    let t304 = 0.5 * t232 - 0.5 * t227 - 0.5 * t233 - 0.5 * t242 - 0.5 * t243;
-    let t305 = 0.5 * t234 - 0.5 * t253;
-    let t306 = 0.5 * t222 - 0.5 * t214 - 0.5 * t215 + 0.5 * t239 + 0.5 * t240;
-    let t307 = 0.5 * t227 - 0.5 * t214 - 0.5 * t215 + 0.5 * t241 + 0.5 * t242;
-    let t308 = 0.5 * t227 - 0.5 * t232 + 0.5 * t233 + 0.5 * t242 + 0.5 * t243;
-    let t309 = 0.5 * t248 + 0.5 * t251 - 0.5 * t254;
-    let t310 = 0.5 * t259 - 0.5 * t258 + 0.5 * t260;
+    let t302 = fma(0.5, t224, fma(-0.5, t212, fma(-0.5, t211, 0.5 * t223)));
+    let t303 = fma(0.5, t231, fma(-0.5, t212, fma(-0.5, t211, 0.5 * t229)));
+    let t5_f = fma(-0.5, t242, fma(-0.5, t233, fma(-0.5, t227, 0.5 * t232)));
+    let t304 = fma(-0.5, t243, t5_f);
+    let t305 = fma(-0.5, t253, 0.5 * t234);
+    let t6_f = fma(0.5, t239, fma(-0.5, t215, fma(-0.5, t214, 0.5 * t222)));
+    let t306 = fma(0.5, t240, t6_f);
+    let t7_f = fma(0.5, t241, fma(-0.5, t215, fma(-0.5, t214, 0.5 * t227)));
+    let t307 = fma(0.5, t242, t7_f);
+    let t8_f = fma(0.5, t242, fma(0.5, t233, fma(-0.5, t232, 0.5 * t227)));
+    let t308 = fma(0.5, t243, t8_f);
+    let t309 = fma(-0.5, t254, fma(0.5, t251, 0.5 * t248));
+    let t310 = fma(0.5, t260, fma(-0.5, t258, 0.5 * t259));
     let t311 = dq6 * t310;
     let t312 = t192 - t193;
-    let t313 = 0.5 * t252 - 0.5 * t217 - 0.5 * t218;
-    let t314 = 0.5 * t253 - 0.5 * t217 - 0.5 * t218;
-    let t315 = 0.5 * t253 - 0.5 * t234;
-    let t316 = 0.5 * t254 - 0.5 * t248 - 0.5 * t251;
-    let t317 = 0.5 * t258 - 0.5 * t259 - 0.5 * t260;
+    let t313 = fma(-0.5, t218, fma(-0.5, t217, 0.5 * t252));
+    let t314 = fma(-0.5, t218, fma(-0.5, t217, 0.5 * t253));
+    let t315 = fma(-0.5, t234, 0.5 * t253);
+    let t316 = fma(-0.5, t251, fma(-0.5, t248, 0.5 * t254));
+    let t317 = fma(-0.5, t260, fma(-0.5, t259, 0.5 * t258));
     let t318 = dq5 * t317;
-    let t319 = p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t40 + t42 + t45 + t90
-        + t1 * t103 + t3 * t109 + t5 * t110
-        + p.o2y * (p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6) + 2.0 * t112 + 2.0 * t114)
-        + p.o3z * (t115 + 2.0 * t2 * t116) + p.o3y * (t112 + 2.0 * t114)
-        + p.o5y * p.o5y * t113 + t117;
+    let t9_f = fma(
+        t5,
+        t110,
+        fma(
+            t3,
+            t109,
+            fma(
+                t1,
+                t103,
+                p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t40 + t42 + t45 + t90,
+            ),
+        ),
+    );
+    let t10_f = fma(
+        p.o3y,
+        fma(2.0, t114, t112),
+        fma(
+            p.o3z,
+            fma(2.0 * t2, t116, t115),
+            fma(
+                p.o2y,
+                fma(
+                    2.0,
+                    t114,
+                    fma(2.0, t112, p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6)),
+                ),
+                t9_f,
+            ),
+        ),
+    );
+    let t319 = fma(p.o5y * p.o5y, t113, t10_f) + t117;
     let t320 = 1.0 / t319;
-    let t321 = (t1 * t130 + t136) * t320;
-    let t322 = (t136 + t1 * t137) * t320;
-    let t323 = (t7 * t148 + p.o6z * p.m6 * (t0 * t150 + t1 * t153)) * t320;
-    let t324 = (t146 + t9 * t163 + p.i5zz * t145) * t320;
+    let t321 = fma(t1, t130, t136) * t320;
+    let t322 = fma(t1, t137, t136) * t320;
+    let t323 = fma(p.o6z * p.m6, fma(t1, t153, t0 * t150), t7 * t148) * t320;
+    let t324 = fma(p.i5zz, t145, fma(t9, t163, t146)) * t320;
     let t325 = p.i6yy * t7 * t164 * t320;
-    let t326 = p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t40 + t42 + t46 + t51
-        + p.o3z * (t115 + 2.0 * t2 * t166 - 2.0 * p.o6z * p.m6 * t3 * t4) + t167
-        - t319 * t321 * t321;
+    let t326 = fma(
+        -t319 * t321,
+        t321,
+        fma(
+            p.o3z,
+            fma(-2.0 * p.o6z * p.m6 * t3, t4, fma(2.0 * t2, t166, t115)),
+            p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t40 + t42 + t46 + t51,
+        ) + t167,
+    );
     let t327 = 1.0 / t326;
     let t328 = t327
-        * (p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51
-            + p.o4z * (t89 - 2.0 * t165 + p.o3z * t2 * t88)
-            + p.o3z * (p.o6z * p.m6 * t12 + p.m3 * p.c3z * t2) - t319 * t321 * t322);
+        * fma(
+            -t319 * t321,
+            t322,
+            fma(
+                p.o3z,
+                fma(p.m3 * p.c3z, t2, p.o6z * p.m6 * t12),
+                fma(
+                    p.o4z,
+                    fma(p.o3z * t2, t88, fma(-2.0, t165, t89)),
+                    p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51,
+                ),
+            ),
+        );
     let t329 = t327
-        * (p.i4yy + p.i5yy + p.i6yy + t51 + p.o6z * p.m6 * (p.o6z - t43 + p.o3z * t12)
-            - t319 * t321 * t323);
-    let t330 = t327 * (t168 - t319 * t321 * t324);
-    let t331 = t327 * (t44 - t319 * t321 * t325);
-    let t332 = p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51 + t167
-        - t319 * t322 * t322 - t326 * t328 * t328;
+        * fma(
+            -t319 * t321,
+            t323,
+            fma(
+                p.o6z * p.m6,
+                fma(p.o3z, t12, p.o6z - t43),
+                p.i4yy + p.i5yy + p.i6yy + t51,
+            ),
+        );
+    let t330 = t327 * fma(-t319 * t321, t324, t168);
+    let t331 = t327 * fma(-t319 * t321, t325, t44);
+    let t332 = fma(
+        -t326 * t328,
+        t328,
+        fma(
+            -t319 * t322,
+            t322,
+            p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51 + t167,
+        ),
+    );
     let t333 = 1.0 / t332;
     let t334 = t333
-        * (p.i4yy + p.i5yy + p.i6yy + t51 + p.o6z * p.m6 * (p.o6z - t43)
-            - t319 * t322 * t323 - t326 * t328 * t329);
-    let t335 = t333 * (t168 - t319 * t322 * t324 - t326 * t328 * t330);
-    let t336 = t333 * (t44 - t319 * t322 * t325 - t326 * t328 * t331);
-    let t337 = p.i4yy + p.i5yy + p.i6yy + t46 + t51 - t319 * t323 * t323
-        - t326 * t329 * t329 - t332 * t334 * t334;
+        * fma(
+            -t326 * t328,
+            t329,
+            fma(
+                -t319 * t322,
+                t323,
+                fma(p.o6z * p.m6, p.o6z - t43, p.i4yy + p.i5yy + p.i6yy + t51),
+            ),
+        );
+    let t335 = t333 * fma(-t326 * t328, t330, fma(-t319 * t322, t324, t168));
+    let t336 = t333 * fma(-t326 * t328, t331, fma(-t319 * t322, t325, t44));
+    let t337 = fma(
+        -t332 * t334,
+        t334,
+        fma(
+            -t326 * t329,
+            t329,
+            fma(-t319 * t323, t323, p.i4yy + p.i5yy + p.i6yy + t46 + t51),
+        ),
+    );
     let t338 = 1.0 / t337;
     let t339 = t338
-        * (t168 - t319 * t323 * t324 - t326 * t329 * t330 - t332 * t334 * t335);
+        * fma(
+            -t332 * t334,
+            t335,
+            fma(-t326 * t329, t330, fma(-t319 * t323, t324, t168)),
+        );
     let t340 = t338
-        * (t44 - t319 * t323 * t325 - t326 * t329 * t331 - t332 * t334 * t336);
-    let t341 = p.i5zz + t45 + t117 - t319 * t324 * t324 - t326 * t330 * t330
-        - t332 * t335 * t335 - t337 * t339 * t339;
+        * fma(-t332 * t334, t336, fma(-t326 * t329, t331, fma(-t319 * t323, t325, t44)));
+    let t11_f = fma(
+        -t332 * t335,
+        t335,
+        fma(-t326 * t330, t330, fma(-t319 * t324, t324, p.i5zz + t45 + t117)),
+    );
+    let t341 = fma(-t337 * t339, t339, t11_f);
     let t342 = 1.0 / t341;
     let t343 = t342
-        * (-t319 * t324 * t325 - t326 * t330 * t331 - t332 * t335 * t336
-            - t337 * t339 * t340);
-    let t344 = 1.0
-        / (p.i6yy - t319 * t325 * t325 - t326 * t331 * t331 - t332 * t336 * t336
-            - t337 * t340 * t340 - t341 * t343 * t343);
+        * fma(
+            -t337 * t339,
+            t340,
+            fma(-t332 * t335, t336, fma(-t326 * t330, t331, -t319 * t324 * t325)),
+        );
+    let t12_f = fma(
+        -t332 * t336,
+        t336,
+        fma(-t326 * t331, t331, fma(-t319 * t325, t325, p.i6yy)),
+    );
+    let t344 = 1.0 / fma(-t341 * t343, t343, fma(-t337 * t340, t340, t12_f));
     let t345 = -t321;
-    let t346 = -t322 - t328 * t345;
+    let t346 = fma(-t328, t345, -t322);
     let t347 = -t328;
-    let t348 = -t323 - t329 * t345 - t334 * t346;
-    let t349 = -t329 - t334 * t347;
+    let t348 = fma(-t334, t346, fma(-t329, t345, -t323));
+    let t349 = fma(-t334, t347, -t329);
     let t350 = -t334;
-    let t351 = -t324 - t330 * t345 - t335 * t346 - t339 * t348;
-    let t352 = -t330 - t335 * t347 - t339 * t349;
-    let t353 = -t335 - t339 * t350;
+    let t351 = fma(-t339, t348, fma(-t335, t346, fma(-t330, t345, -t324)));
+    let t352 = fma(-t339, t349, fma(-t335, t347, -t330));
+    let t353 = fma(-t339, t350, -t335);
     let t354 = -t339;
-    let t355 = -t325 - t331 * t345 - t336 * t346 - t340 * t348 - t343 * t351;
-    let t356 = -t331 - t336 * t347 - t340 * t349 - t343 * t352;
-    let t357 = -t336 - t340 * t350 - t343 * t353;
-    let t358 = -t340 - t343 * t354;
+    let t13_f = fma(-t340, t348, fma(-t336, t346, fma(-t331, t345, -t325)));
+    let t355 = fma(-t343, t351, t13_f);
+    let t356 = fma(-t343, t352, fma(-t340, t349, fma(-t336, t347, -t331)));
+    let t357 = fma(-t343, t353, fma(-t340, t350, -t336));
+    let t358 = fma(-t343, t354, -t340);
     let t359 = -t343;
-    let t360 = t327 * t345 + t333 * t346 * t347 + t338 * t348 * t349 + t342 * t351 * t352
-        + t344 * t355 * t356;
-    let t361 = t333 * t346 + t338 * t348 * t350 + t342 * t351 * t353
-        + t344 * t355 * t357;
-    let t362 = t338 * t348 + t342 * t351 * t354 + t344 * t355 * t358;
-    let t363 = t342 * t351 + t344 * t355 * t359;
+    let t14_f = fma(
+        t342 * t351,
+        t352,
+        fma(t338 * t348, t349, fma(t333 * t346, t347, t327 * t345)),
+    );
+    let t360 = fma(t344 * t355, t356, t14_f);
+    let t361 = fma(
+        t344 * t355,
+        t357,
+        fma(t342 * t351, t353, fma(t338 * t348, t350, t333 * t346)),
+    );
+    let t362 = fma(t344 * t355, t358, fma(t342 * t351, t354, t338 * t348));
+    let t363 = fma(t344 * t355, t359, t342 * t351);
     let t364 = t344 * t355;
-    let t365 = t333 * t347 + t338 * t349 * t350 + t342 * t352 * t353
-        + t344 * t356 * t357;
-    let t366 = t338 * t349 + t342 * t352 * t354 + t344 * t356 * t358;
-    let t367 = t342 * t352 + t344 * t356 * t359;
+    let t365 = fma(
+        t344 * t356,
+        t357,
+        fma(t342 * t352, t353, fma(t338 * t349, t350, t333 * t347)),
+    );
+    let t366 = fma(t344 * t356, t358, fma(t342 * t352, t354, t338 * t349));
+    let t367 = fma(t344 * t356, t359, t342 * t352);
     let t368 = t344 * t356;
-    let t369 = t338 * t350 + t342 * t353 * t354 + t344 * t357 * t358;
-    let t370 = t342 * t353 + t344 * t357 * t359;
+    let t369 = fma(t344 * t357, t358, fma(t342 * t353, t354, t338 * t350));
+    let t370 = fma(t344 * t357, t359, t342 * t353);
     let t371 = t344 * t357;
-    let t372 = t342 * t354 + t344 * t358 * t359;
+    let t372 = fma(t344 * t358, t359, t342 * t354);
     let t373 = t344 * t358;
     let t374 = t344 * t359;
-    let t375 = dq2 * t261 + dq3 * t262 + dq4 * t263 + dq5 * t264 + dq6 * t265;
-    let t376 = dq1 * (-0.5 * t169 - 0.5 * t170) + dq3 * t276 + dq4 * t277 + dq5 * t278
-        + dq6 * t279 - t321 * t375;
-    let t377 = dq1 * (t175 - t171 - 0.5 * t172 - 0.5 * t173 - 0.5 * t174) + dq2 * t295
-        + dq4 * t296 + dq5 * t297 + dq6 * t298 - t322 * t375 - t328 * t376;
-    let t378 = dq1 * (-0.5 * t181 - 0.5 * t182 - 0.5 * t183 - 0.5 * t184) + dq2 * t302
-        + dq3 * t303 + dq5 * t304 + dq6 * t305 - t323 * t375 - t329 * t376 - t334 * t377;
-    let t379 = dq1 * (-0.5 * t189 - 0.5 * t190 - 0.5 * t191) + dq2 * t306 + dq3 * t307
-        + dq4 * t308 + dq6 * t309 - t324 * t375 - t330 * t376 - t335 * t377
-        - t339 * t378;
-    let t380 = t344
-        * (dq1 * (t193 - t192 - 0.5 * t204 - 0.5 * t205 - 0.5 * t206) + dq2 * t313
-            + dq3 * t314 + dq4 * t315 + dq5 * t316 - t325 * t375 - t331 * t376
-            - t336 * t377 - t340 * t378 - t343 * t379);
-    let t381 = t342 * t379 - t343 * t380;
-    let t382 = t338 * t378 - t339 * t381 - t340 * t380;
-    let t383 = t333 * t377 - t334 * t382 - t335 * t381 - t336 * t380;
-    let t384 = t327 * t376 - t328 * t383 - t329 * t382 - t330 * t381 - t331 * t380;
-    let t385 = dq1 * t261 + dq2 * (t0 * t130 - t207) + dq3 * t266 + dq4 * t267
-        + dq5 * t268 + dq6 * t269;
-    let t386 = 0.5 * dq3 * p.o3z * t256 + dq4 * t280 + t281 + 0.5 * t282 - t321 * t385;
-    let t387 = t281 + 0.5 * t282 - 0.5 * t283 + dq1 * t295 - t299 - t322 * t385
-        - t328 * t386;
-    let t388 = t281 + 0.5 * t282 + t301 + dq1 * t302 + dq2 * (t84 - 0.5 * t257)
-        - t323 * t385 - t329 * t386 - t334 * t387;
-    let t389 = dq1 * t306 - t285 - t286 - t287 + t311 - t324 * t385 - t330 * t386
-        - t335 * t387 - t339 * t388;
-    let t390 = t344
-        * (dq1 * t313 - 0.5 * t291 - 0.5 * t292 - 0.5 * t293 + t318 - t325 * t385
-            - t331 * t386 - t336 * t387 - t340 * t388 - t343 * t389);
-    let t391 = t342 * t389 - t343 * t390;
-    let t392 = t338 * t388 - t339 * t391 - t340 * t390;
-    let t393 = t333 * t387 - t334 * t392 - t335 * t391 - t336 * t390;
-    let t394 = t327 * t386 - t328 * t393 - t329 * t392 - t330 * t391 - t331 * t390;
-    let t395 = dq1 * t262 + dq2 * t266 + dq3 * (t208 + t209) + dq4 * t270 + dq5 * t271
-        + dq6 * t272;
-    let t396 = t281 + 0.5 * t282 + dq1 * t276 + 0.5 * t283
-        + dq3
-            * (p.o3z * (p.o6z * p.m6 * t16 - p.m3 * p.c3z * t3)
-                - p.o3z * p.o4z * t3 * t88) + dq4 * t284 - t321 * t395;
-    let t397 = t281 + 0.5 * t282 - t299 - t322 * t395 - t328 * t396;
-    let t398 = t281 + 0.5 * t282 + t300 + t301 + dq1 * t303 - t323 * t395 - t329 * t396
-        - t334 * t397;
-    let t399 = t311 - t285 - t286 - t287 + dq1 * t307 - t324 * t395 - t330 * t396
-        - t335 * t397 - t339 * t398;
-    let t400 = t344
-        * (t318 - 0.5 * t291 - 0.5 * t292 - 0.5 * t293 + dq1 * t314 - t325 * t395
-            - t331 * t396 - t336 * t397 - t340 * t398 - t343 * t399);
-    let t401 = t342 * t399 - t343 * t400;
-    let t402 = t338 * t398 - t339 * t401 - t340 * t400;
-    let t403 = t333 * t397 - t334 * t402 - t335 * t401 - t336 * t400;
-    let t404 = t327 * t396 - t328 * t403 - t329 * t402 - t330 * t401 - t331 * t400;
-    let t405 = dq1 * t263 + dq2 * t267 + dq3 * t270
-        + dq4
-            * (t7 * (t228 + t6 * (t225 + t1 * (t3 * t4 * t68 - t138)))
-                + p.o6z * p.m6 * (t230 + t0 * (t152 - t2 * t5 * t22))) + dq5 * t273
-        + dq6 * t274;
-    let t406 = t281 + 0.5 * t282 + dq1 * t277 + dq2 * t280 + dq3 * t284
-        + dq4 * p.o6z * p.m6 * (p.o3z * t16 - p.o4z * t4) - t321 * t405;
-    let t407 = t281 + 0.5 * t282 - t299 + dq1 * t296 - t300 - t301 - t322 * t405
-        - t328 * t406;
-    let t408 = t281 + 0.5 * t282 - t323 * t405 - t329 * t406 - t334 * t407;
-    let t409 = t311 - t285 - t286 - t287 + dq1 * t308 - t324 * t405 - t330 * t406
-        - t335 * t407 - t339 * t408;
-    let t410 = t344
-        * (t318 - 0.5 * t291 - 0.5 * t292 - 0.5 * t293 + dq1 * t315 - t325 * t405
-            - t331 * t406 - t336 * t407 - t340 * t408 - t343 * t409);
-    let t411 = t342 * t409 - t343 * t410;
-    let t412 = t338 * t408 - t339 * t411 - t340 * t410;
-    let t413 = t333 * t407 - t334 * t412 - t335 * t411 - t336 * t410;
-    let t414 = t327 * t406 - t328 * t413 - t329 * t412 - t330 * t411 - t331 * t410;
-    let t415 = dq1 * t264 + dq2 * t268 + dq3 * t271 + dq4 * t273
-        + dq5 * t9
-            * (p.i6xx * (t0 * (t244 + t245) + t1 * (t246 - t247))
-                + p.i6zz * (t0 * (-t244 - t245) + t1 * (t247 - t246))) + dq6 * t275;
-    let t416 = dq1 * t278 + t285 + t286 + t287 + t288 + t290 - t321 * t415;
-    let t417 = t285 + t286 + t287 + t288 + t290 + dq1 * t297 - t322 * t415 - t328 * t416;
-    let t418 = t285 + t286 + t287 + t288 + t290 + dq1 * t304 - t323 * t415 - t329 * t416
-        - t334 * t417;
-    let t419 = dq6 * t312 - t324 * t415 - t330 * t416 - t335 * t417 - t339 * t418;
-    let t420 = t344
-        * (dq1 * t316 + dq2 * t317 + dq3 * t317 + dq4 * t317 + dq5 * (t193 - t192)
-            - t325 * t415 - t331 * t416 - t336 * t417 - t340 * t418 - t343 * t419);
-    let t421 = t342 * t419 - t343 * t420;
-    let t422 = t338 * t418 - t339 * t421 - t340 * t420;
-    let t423 = t333 * t417 - t334 * t422 - t335 * t421 - t336 * t420;
-    let t424 = t327 * t416 - t328 * t423 - t329 * t422 - t330 * t421 - t331 * t420;
-    let t425 = dq1 * t265 + dq2 * t269 + dq3 * t272 + dq4 * t274 + dq5 * t275;
-    let t426 = dq1 * t279 + 0.5 * t291 + 0.5 * t292 + 0.5 * t293 + t294 - t321 * t425;
-    let t427 = 0.5 * t291 + 0.5 * t292 + 0.5 * t293 + t294 + dq1 * t298 - t322 * t425
-        - t328 * t426;
-    let t428 = 0.5 * t291 + 0.5 * t292 + 0.5 * t293 + t294 + dq1 * t305 - t323 * t425
-        - t329 * t426 - t334 * t427;
-    let t429 = dq1 * t309 + dq2 * t310 + dq3 * t310 + dq4 * t310 + dq5 * t312
-        - t324 * t425 - t330 * t426 - t335 * t427 - t339 * t428;
-    let t430 = t344
-        * (-t325 * t425 - t331 * t426 - t336 * t427 - t340 * t428 - t343 * t429);
-    let t431 = t342 * t429 - t343 * t430;
-    let t432 = t338 * t428 - t339 * t431 - t340 * t430;
-    let t433 = t333 * t427 - t334 * t432 - t335 * t431 - t336 * t430;
-    let t434 = t327 * t426 - t328 * t433 - t329 * t432 - t330 * t431 - t331 * t430;
+    let t15_f = fma(dq5, t264, fma(dq4, t263, fma(dq3, t262, dq2 * t261)));
+    let t375 = fma(dq6, t265, t15_f);
+    let t16_f = fma(
+        dq5,
+        t278,
+        fma(dq4, t277, fma(dq3, t276, dq1 * fma(-0.5, t170, -0.5 * t169))),
+    );
+    let t376 = fma(-t321, t375, fma(dq6, t279, t16_f));
+    let t17_f = fma(
+        dq5,
+        t297,
+        fma(
+            dq4,
+            t296,
+            fma(
+                dq2,
+                t295,
+                dq1 * fma(-0.5, t174, fma(-0.5, t173, fma(-0.5, t172, t175 - t171))),
+            ),
+        ),
+    );
+    let t377 = fma(-t328, t376, fma(-t322, t375, fma(dq6, t298, t17_f)));
+    let t18_f = fma(
+        dq5,
+        t304,
+        fma(
+            dq3,
+            t303,
+            fma(
+                dq2,
+                t302,
+                dq1 * fma(-0.5, t184, fma(-0.5, t183, fma(-0.5, t182, -0.5 * t181))),
+            ),
+        ),
+    );
+    let t19_f = fma(-t329, t376, fma(-t323, t375, fma(dq6, t305, t18_f)));
+    let t378 = fma(-t334, t377, t19_f);
+    let t20_f = fma(
+        dq4,
+        t308,
+        fma(
+            dq3,
+            t307,
+            fma(dq2, t306, dq1 * fma(-0.5, t191, fma(-0.5, t190, -0.5 * t189))),
+        ),
+    );
+    let t21_f = fma(-t330, t376, fma(-t324, t375, fma(dq6, t309, t20_f)));
+    let t379 = fma(-t339, t378, fma(-t335, t377, t21_f));
+    let t22_f = fma(
+        dq4,
+        t315,
+        fma(
+            dq3,
+            t314,
+            fma(
+                dq2,
+                t313,
+                dq1 * fma(-0.5, t206, fma(-0.5, t205, fma(-0.5, t204, t193 - t192))),
+            ),
+        ),
+    );
+    let t23_f = fma(-t331, t376, fma(-t325, t375, fma(dq5, t316, t22_f)));
+    let t380 = t344 * fma(-t343, t379, fma(-t340, t378, fma(-t336, t377, t23_f)));
+    let t381 = fma(-t343, t380, t342 * t379);
+    let t382 = fma(-t340, t380, fma(-t339, t381, t338 * t378));
+    let t383 = fma(-t336, t380, fma(-t335, t381, fma(-t334, t382, t333 * t377)));
+    let t24_f = fma(-t330, t381, fma(-t329, t382, fma(-t328, t383, t327 * t376)));
+    let t384 = fma(-t331, t380, t24_f);
+    let t25_f = fma(
+        dq4,
+        t267,
+        fma(dq3, t266, fma(dq2, fma(t0, t130, -t207), dq1 * t261)),
+    );
+    let t385 = fma(dq6, t269, fma(dq5, t268, t25_f));
+    let t386 = fma(
+        -t321,
+        t385,
+        fma(0.5, t282, fma(dq4, t280, 0.5 * dq3 * p.o3z * t256) + t281),
+    );
+    let t26_f = fma(dq1, t295, fma(-0.5, t283, fma(0.5, t282, t281))) - t299;
+    let t387 = fma(-t328, t386, fma(-t322, t385, t26_f));
+    let t27_f = fma(
+        dq2,
+        fma(-0.5, t257, t84),
+        fma(dq1, t302, fma(0.5, t282, t281) + t301),
+    );
+    let t388 = fma(-t334, t387, fma(-t329, t386, fma(-t323, t385, t27_f)));
+    let t28_f = fma(
+        -t330,
+        t386,
+        fma(-t324, t385, fma(dq1, t306, -t285) - t286 - t287 + t311),
+    );
+    let t389 = fma(-t339, t388, fma(-t335, t387, t28_f));
+    let t29_f = fma(-0.5, t293, fma(-0.5, t292, fma(-0.5, t291, dq1 * t313))) + t318;
+    let t30_f = fma(-t336, t387, fma(-t331, t386, fma(-t325, t385, t29_f)));
+    let t390 = t344 * fma(-t343, t389, fma(-t340, t388, t30_f));
+    let t391 = fma(-t343, t390, t342 * t389);
+    let t392 = fma(-t340, t390, fma(-t339, t391, t338 * t388));
+    let t393 = fma(-t336, t390, fma(-t335, t391, fma(-t334, t392, t333 * t387)));
+    let t31_f = fma(-t330, t391, fma(-t329, t392, fma(-t328, t393, t327 * t386)));
+    let t394 = fma(-t331, t390, t31_f);
+    let t32_f = fma(dq4, t270, fma(dq3, t208 + t209, fma(dq2, t266, dq1 * t262)));
+    let t395 = fma(dq6, t272, fma(dq5, t271, t32_f));
+    let t33_f = fma(0.5, t283, fma(dq1, t276, fma(0.5, t282, t281)));
+    let t396 = fma(
+        -t321,
+        t395,
+        fma(
+            dq4,
+            t284,
+            fma(
+                dq3,
+                fma(
+                    -p.o3z * p.o4z * t3,
+                    t88,
+                    p.o3z * fma(-p.m3 * p.c3z, t3, p.o6z * p.m6 * t16),
+                ),
+                t33_f,
+            ),
+        ),
+    );
+    let t397 = fma(-t328, t396, fma(-t322, t395, fma(0.5, t282, t281) - t299));
+    let t34_f = fma(-t323, t395, fma(dq1, t303, fma(0.5, t282, t281) + t300 + t301));
+    let t398 = fma(-t334, t397, fma(-t329, t396, t34_f));
+    let t35_f = fma(
+        -t330,
+        t396,
+        fma(-t324, t395, fma(dq1, t307, t311 - t285 - t286 - t287)),
+    );
+    let t399 = fma(-t339, t398, fma(-t335, t397, t35_f));
+    let t36_f = fma(-0.5, t293, fma(-0.5, t292, fma(-0.5, t291, t318)));
+    let t37_f = fma(-t331, t396, fma(-t325, t395, fma(dq1, t314, t36_f)));
+    let t400 = t344 * fma(-t343, t399, fma(-t340, t398, fma(-t336, t397, t37_f)));
+    let t401 = fma(-t343, t400, t342 * t399);
+    let t402 = fma(-t340, t400, fma(-t339, t401, t338 * t398));
+    let t403 = fma(-t336, t400, fma(-t335, t401, fma(-t334, t402, t333 * t397)));
+    let t38_f = fma(-t330, t401, fma(-t329, t402, fma(-t328, t403, t327 * t396)));
+    let t404 = fma(-t331, t400, t38_f);
+    let t39_f = fma(
+        dq4,
+        fma(
+            p.o6z * p.m6,
+            fma(t0, fma(-t2 * t5, t22, t152), t230),
+            t7 * fma(t6, fma(t1, fma(t3 * t4, t68, -t138), t225), t228),
+        ),
+        fma(dq3, t270, fma(dq2, t267, dq1 * t263)),
+    );
+    let t405 = fma(dq6, t274, fma(dq5, t273, t39_f));
+    let t40_f = fma(dq2, t280, fma(dq1, t277, fma(0.5, t282, t281)));
+    let t406 = fma(
+        -t321,
+        t405,
+        fma(dq4 * p.o6z * p.m6, fma(-p.o4z, t4, p.o3z * t16), fma(dq3, t284, t40_f)),
+    );
+    let t41_f = fma(
+        -t322,
+        t405,
+        fma(dq1, t296, fma(0.5, t282, t281) - t299) - t300 - t301,
+    );
+    let t407 = fma(-t328, t406, t41_f);
+    let t42_f = fma(-t329, t406, fma(-t323, t405, fma(0.5, t282, t281)));
+    let t408 = fma(-t334, t407, t42_f);
+    let t43_f = fma(
+        -t330,
+        t406,
+        fma(-t324, t405, fma(dq1, t308, t311 - t285 - t286 - t287)),
+    );
+    let t409 = fma(-t339, t408, fma(-t335, t407, t43_f));
+    let t44_f = fma(-0.5, t293, fma(-0.5, t292, fma(-0.5, t291, t318)));
+    let t45_f = fma(-t331, t406, fma(-t325, t405, fma(dq1, t315, t44_f)));
+    let t410 = t344 * fma(-t343, t409, fma(-t340, t408, fma(-t336, t407, t45_f)));
+    let t411 = fma(-t343, t410, t342 * t409);
+    let t412 = fma(-t340, t410, fma(-t339, t411, t338 * t408));
+    let t413 = fma(-t336, t410, fma(-t335, t411, fma(-t334, t412, t333 * t407)));
+    let t46_f = fma(-t330, t411, fma(-t329, t412, fma(-t328, t413, t327 * t406)));
+    let t414 = fma(-t331, t410, t46_f);
+    let t47_f = fma(dq4, t273, fma(dq3, t271, fma(dq2, t268, dq1 * t264)));
+    let t415 = fma(
+        dq6,
+        t275,
+        fma(
+            dq5 * t9,
+            fma(
+                p.i6zz,
+                fma(t1, t247 - t246, t0 * (-t244 - t245)),
+                p.i6xx * fma(t1, t246 - t247, t0 * (t244 + t245)),
+            ),
+            t47_f,
+        ),
+    );
+    let t416 = fma(-t321, t415, fma(dq1, t278, t285) + t286 + t287 + t288 + t290);
+    let t417 = fma(
+        -t328,
+        t416,
+        fma(-t322, t415, fma(dq1, t297, t285 + t286 + t287 + t288 + t290)),
+    );
+    let t48_f = fma(
+        -t329,
+        t416,
+        fma(-t323, t415, fma(dq1, t304, t285 + t286 + t287 + t288 + t290)),
+    );
+    let t418 = fma(-t334, t417, t48_f);
+    let t49_f = fma(-t335, t417, fma(-t330, t416, fma(-t324, t415, dq6 * t312)));
+    let t419 = fma(-t339, t418, t49_f);
+    let t50_f = fma(dq4, t317, fma(dq3, t317, fma(dq2, t317, dq1 * t316)));
+    let t51_f = fma(-t331, t416, fma(-t325, t415, fma(dq5, t193 - t192, t50_f)));
+    let t420 = t344 * fma(-t343, t419, fma(-t340, t418, fma(-t336, t417, t51_f)));
+    let t421 = fma(-t343, t420, t342 * t419);
+    let t422 = fma(-t340, t420, fma(-t339, t421, t338 * t418));
+    let t423 = fma(-t336, t420, fma(-t335, t421, fma(-t334, t422, t333 * t417)));
+    let t52_f = fma(-t330, t421, fma(-t329, t422, fma(-t328, t423, t327 * t416)));
+    let t424 = fma(-t331, t420, t52_f);
+    let t53_f = fma(dq4, t274, fma(dq3, t272, fma(dq2, t269, dq1 * t265)));
+    let t425 = fma(dq5, t275, t53_f);
+    let t54_f = fma(0.5, t293, fma(0.5, t292, fma(0.5, t291, dq1 * t279))) + t294;
+    let t426 = fma(-t321, t425, t54_f);
+    let t55_f = fma(dq1, t298, fma(0.5, t293, fma(0.5, t292, 0.5 * t291)) + t294);
+    let t427 = fma(-t328, t426, fma(-t322, t425, t55_f));
+    let t56_f = fma(dq1, t305, fma(0.5, t293, fma(0.5, t292, 0.5 * t291)) + t294);
+    let t428 = fma(-t334, t427, fma(-t329, t426, fma(-t323, t425, t56_f)));
+    let t57_f = fma(dq4, t310, fma(dq3, t310, fma(dq2, t310, dq1 * t309)));
+    let t58_f = fma(-t330, t426, fma(-t324, t425, fma(dq5, t312, t57_f)));
+    let t429 = fma(-t339, t428, fma(-t335, t427, t58_f));
+    let t59_f = fma(-t340, t428, fma(-t336, t427, fma(-t331, t426, -t325 * t425)));
+    let t430 = t344 * fma(-t343, t429, t59_f);
+    let t431 = fma(-t343, t430, t342 * t429);
+    let t432 = fma(-t340, t430, fma(-t339, t431, t338 * t428));
+    let t433 = fma(-t336, t430, fma(-t335, t431, fma(-t334, t432, t333 * t427)));
+    let t60_f = fma(-t330, t431, fma(-t329, t432, fma(-t328, t433, t327 * t426)));
+    let t434 = fma(-t331, t430, t60_f);
+    let t61_f = fma(-t323, t382, fma(-t322, t383, fma(-t321, t384, t320 * t375)));
+    let t62_f = fma(-t323, t392, fma(-t322, t393, fma(-t321, t394, t320 * t385)));
+    let t63_f = fma(-t323, t402, fma(-t322, t403, fma(-t321, t404, t320 * t395)));
+    let t64_f = fma(-t323, t412, fma(-t322, t413, fma(-t321, t414, t320 * t405)));
+    let t65_f = fma(-t323, t422, fma(-t322, t423, fma(-t321, t424, t320 * t415)));
+    let t66_f = fma(-t323, t432, fma(-t322, t433, fma(-t321, t434, t320 * t425)));
+    let t67_f = fma(
+        t338 * t348,
+        t348,
+        fma(t333 * t346, t346, fma(t327 * t345, t345, t320)),
+    );
+    let t68_f = fma(
+        t342 * t352,
+        t352,
+        fma(t338 * t349, t349, fma(t333 * t347, t347, t327)),
+    );
     (
         [
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -2044,18 +3256,12 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -(t320 * t375 - t321 * t384 - t322 * t383 - t323 * t382 - t324 * t381
-                    - t325 * t380),
-                -(t320 * t385 - t321 * t394 - t322 * t393 - t323 * t392 - t324 * t391
-                    - t325 * t390),
-                -(t320 * t395 - t321 * t404 - t322 * t403 - t323 * t402 - t324 * t401
-                    - t325 * t400),
-                -(t320 * t405 - t321 * t414 - t322 * t413 - t323 * t412 - t324 * t411
-                    - t325 * t410),
-                -(t320 * t415 - t321 * t424 - t322 * t423 - t323 * t422 - t324 * t421
-                    - t325 * t420),
-                -(t320 * t425 - t321 * t434 - t322 * t433 - t323 * t432 - t324 * t431
-                    - t325 * t430),
+                -fma(-t325, t380, fma(-t324, t381, t61_f)),
+                -fma(-t325, t390, fma(-t324, t391, t62_f)),
+                -fma(-t325, t400, fma(-t324, t401, t63_f)),
+                -fma(-t325, t410, fma(-t324, t411, t64_f)),
+                -fma(-t325, t420, fma(-t324, t421, t65_f)),
+                -fma(-t325, t430, fma(-t324, t431, t66_f)),
             ],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t384, -t394, -t404, -t414, -t424, -t434],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t383, -t393, -t403, -t413, -t423, -t433],
@@ -2071,27 +3277,22 @@ pub fn state_matrices(
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [
-                t320 + t327 * t345 * t345 + t333 * t346 * t346 + t338 * t348 * t348
-                    + t342 * t351 * t351 + t344 * t355 * t355,
+                fma(t344 * t355, t355, fma(t342 * t351, t351, t67_f)),
                 t360,
                 t361,
                 t362,
                 t363,
                 t364,
             ],
-            [
-                t360,
-                t327 + t333 * t347 * t347 + t338 * t349 * t349 + t342 * t352 * t352
-                    + t344 * t356 * t356,
-                t365,
-                t366,
-                t367,
-                t368,
-            ],
+            [t360, fma(t344 * t356, t356, t68_f), t365, t366, t367, t368],
             [
                 t361,
                 t365,
-                t333 + t338 * t350 * t350 + t342 * t353 * t353 + t344 * t357 * t357,
+                fma(
+                    t344 * t357,
+                    t357,
+                    fma(t342 * t353, t353, fma(t338 * t350, t350, t333)),
+                ),
                 t369,
                 t370,
                 t371,
@@ -2100,11 +3301,11 @@ pub fn state_matrices(
                 t362,
                 t366,
                 t369,
-                t338 + t342 * t354 * t354 + t344 * t358 * t358,
+                fma(t344 * t358, t358, fma(t342 * t354, t354, t338)),
                 t372,
                 t373,
             ],
-            [t363, t367, t370, t372, t342 + t344 * t359 * t359, t374],
+            [t363, t367, t370, t372, fma(t344 * t359, t359, t342), t374],
             [t364, t368, t371, t373, t374, t344],
         ],
     )
@@ -2172,35 +3373,35 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t47 = t9 * t9;
     let t48 = p.i6zz * t9 * t9;
     let t49 = 1.0 - t47;
-    let t50 = p.i5xx - p.i5yy - p.i6yy + t48 + p.i6xx * t49;
+    let t50 = fma(p.i6xx, t49, p.i5xx - p.i5yy - p.i6yy + t48);
     let t51 = t7 * t7 * t50;
-    let t52 = 2.0 * t47 - 1.0;
+    let t52 = fma(2.0, t47, -1.0);
     let t53 = p.i6xx * t52;
-    let t54 = 1.0 - 2.0 * t47;
+    let t54 = fma(-2.0, t47, 1.0);
     let t55 = p.i6zz * t54;
     let t56 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t46 + t51 + t53 + t55;
     let t57 = t5 * t56;
     let t58 = p.i6zz - p.i6xx;
     let t59 = t4 * t6 * t8 * t9 * t58;
     let t60 = p.o4z * p.o6z * p.m6;
-    let t61 = t57 + 2.0 * t59 + t60;
+    let t61 = fma(2.0, t59, t57) + t60;
     let t62 = t4 * t56;
     let t63 = p.i6xx - p.i6zz;
     let t64 = t5 * t6 * t8 * t9 * t63;
-    let t65 = t62 + 2.0 * t64;
+    let t65 = fma(2.0, t64, t62);
     let t66 = t3 * t65;
-    let t67 = 2.0 * t2 * t61 + 2.0 * t66 + p.o3z * p.o6z * p.m6;
-    let t68 = p.i5yy - p.i5xx + p.i6yy - t48 + p.i6xx * (t47 - 1.0);
+    let t67 = fma(p.o3z * p.o6z, p.m6, fma(2.0, t66, 2.0 * t2 * t61));
+    let t68 = fma(p.i6xx, t47 - 1.0, p.i5yy - p.i5xx + p.i6yy - t48);
     let t69 = t7 * t7 * t68;
     let t70 = p.i6xx * t54;
     let t71 = p.i6zz * t52;
     let t72 = p.i4xx - p.i4zz + p.i5xx - p.i5zz + t46 + t69 + t70 + t71;
     let t73 = t5 * t72;
     let t74 = t4 * t6 * t8 * t9 * t63;
-    let t75 = t73 - t60 + 2.0 * t74;
+    let t75 = fma(2.0, t74, t73 - t60);
     let t76 = t2 * t65;
-    let t77 = t3 * t75 + t76;
-    let t78 = t0 * t67 + 2.0 * t1 * t77;
+    let t77 = fma(t3, t75, t76);
+    let t78 = fma(2.0 * t1, t77, t0 * t67);
     let t79 = -p.m4 - p.m5 - p.m6;
     let t80 = p.o4z * t79;
     let t81 = p.o4z * p.o4z * t79;
@@ -2209,9 +3410,9 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t83 = p.m3 * p.c3z;
     let t84 = t80 - t83;
     let t85 = p.o4z * p.o6z * p.m6 * t4;
-    let t86 = t6 * t8 * t9 * t58 + t85;
+    let t86 = fma(t6 * t8 * t9, t58, t85);
     let t87 = t3 * t86;
-    let t88 = t2 * t82 + p.o3z * t84 + 2.0 * t87;
+    let t88 = fma(2.0, t87, fma(p.o3z, t84, t2 * t82));
     let t89 = p.m4 + p.m5 + p.m6;
     let t90 = p.o4z * t89;
     let t91 = p.o4z * p.o4z * t89;
@@ -2219,27 +3420,38 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         + t55 + t91;
     let t93 = t2 * t86;
     let t94 = p.o3z * p.o6z * p.m6 * t4;
-    let t95 = t3 * t92 + 2.0 * t93 + t94;
-    let t96 = t5 * t78 + t0 * t88 + t1 * t95;
-    let t97 = t57 + 2.0 * t59 + p.o6z * p.m6 * (p.o4z + t41);
+    let t95 = fma(2.0, t93, t3 * t92) + t94;
+    let t96 = fma(t1, t95, fma(t0, t88, t5 * t78));
+    let t97 = fma(p.o6z * p.m6, p.o4z + t41, fma(2.0, t59, t57));
     let t98 = p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6);
-    let t99 = p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t40
-        - t42 + t46 + t69 + t70 + t71 + t81 + 2.0 * t5 * t97
-        + p.o3z * (t98 + 2.0 * t2 * t84);
+    let t99 = fma(
+        p.o3z,
+        fma(2.0 * t2, t84, t98),
+        fma(
+            2.0 * t5,
+            t97,
+            p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t40
+                - t42 + t46 + t69 + t70 + t71 + t81,
+        ),
+    );
     let t100 = p.o6z * p.m6 * (-p.o4z - t41);
     let t101 = t73 + t100;
     let t102 = t5 * t5;
-    let t103 = p.i6xx * (1.0 - 2.0 * t102) + p.i6zz * (2.0 * t102 - 1.0);
-    let t104 = t4 * t101 + t6 * t8 * t9 * t103;
-    let t105 = 2.0 * t3 * t96 + t1 * t99 + 2.0 * t0 * t104;
-    let t106 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t42 + t46 + t69
-        + t70 + t71 + t81 + 2.0 * t5 * t61;
+    let t103 = fma(p.i6zz, fma(2.0, t102, -1.0), p.i6xx * fma(-2.0, t102, 1.0));
+    let t104 = fma(t6 * t8 * t9, t103, t4 * t101);
+    let t105 = fma(2.0 * t0, t104, fma(t1, t99, 2.0 * t3 * t96));
+    let t106 = fma(
+        2.0 * t5,
+        t61,
+        p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t42 + t46 + t69 + t70 + t71
+            + t81,
+    );
     let t107 = t4 * t72;
     let t108 = t5 * t6 * t8 * t9 * t58;
-    let t109 = t107 + 2.0 * t108;
-    let t110 = t6 * t8 * t9 * t63 - t85 + t5 * t109;
-    let t111 = t3 * t106 - 2.0 * t94 + 2.0 * t2 * t110;
-    let t112 = t73 + 2.0 * t74 + 2.0 * t100;
+    let t109 = fma(2.0, t108, t107);
+    let t110 = fma(t5, t109, fma(t6 * t8 * t9, t63, -t85));
+    let t111 = fma(2.0 * t2, t110, fma(-2.0, t94, t3 * t106));
+    let t112 = fma(2.0, t100, fma(2.0, t74, t73));
     let t113 = p.m3 + p.m4 + p.m5 + p.m6;
     let t114 = p.o3y * t113;
     let t115 = p.m5 + p.m6;
@@ -2252,35 +3464,42 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t122 = t120 + t121;
     let t123 = -p.o2y - p.o3y - p.o5y;
     let t124 = p.o6z * p.m6 * t5 * t123;
-    let t125 = p.o4z * (t116 + p.o2y * t89 + p.o3y * t89) + t7 * t122 + t124
-        + p.m3 * p.c3z * (p.o2y + p.o3y);
+    let t125 = fma(
+        p.m3 * p.c3z,
+        p.o2y + p.o3y,
+        fma(t7, t122, p.o4z * fma(p.o3y, t89, fma(p.o2y, t89, t116))) + t124,
+    );
     let t126 = t2 * t125;
     let t127 = t4 * t8 * t9 * t58;
-    let t128 = t5 * t6 * t68 + t127;
+    let t128 = fma(t5 * t6, t68, t127);
     let t129 = p.o6z * p.m6 * t4 * t123;
-    let t130 = t7 * t128 + t129;
+    let t130 = fma(t7, t128, t129);
     let t131 = t3 * t130;
-    let t132 = t126 + t131 + p.o3z * (t114 + t116 + p.o2y * t113) + p.o2y * p.m2 * p.c2z;
+    let t132 = fma(
+        p.o2y * p.m2,
+        p.c2z,
+        fma(p.o3z, fma(p.o2y, t113, t114 + t116), t126 + t131),
+    );
     let t133 = t3 * t125;
     let t134 = t5 * t6 * t50;
-    let t135 = t134 + t4 * t8 * t9 * t63;
-    let t136 = t7 * t135 + p.o6z * p.m6 * t4 * t22;
-    let t137 = t133 + t2 * t136;
+    let t135 = fma(t4 * t8 * t9, t63, t134);
+    let t136 = fma(p.o6z * p.m6 * t4, t22, t7 * t135);
+    let t137 = fma(t2, t136, t133);
     let t138 = t0 * t137;
     let t139 = t126 + t131;
     let t140 = t2 * t5 * t50;
     let t141 = t3 * t4 * t50;
     let t142 = t140 + t141;
     let t143 = t2 * t4 * t50;
-    let t144 = t143 + t3 * t5 * t68;
-    let t145 = t0 * t142 + t1 * t144;
+    let t144 = fma(t3 * t5, t68, t143);
+    let t145 = fma(t1, t144, t0 * t142);
     let t146 = t10 + t11;
-    let t147 = t18 + t1 * t146;
+    let t147 = fma(t1, t146, t18);
     let t148 = p.i6zz * t147;
-    let t149 = p.i6xx * (t17 + t0 * t15) + t148;
-    let t150 = t6 * t145 + t8 * t9 * t149;
+    let t149 = fma(p.i6xx, fma(t0, t15, t17), t148);
+    let t150 = fma(t8 * t9, t149, t6 * t145);
     let t151 = t3 * t5 * t123;
-    let t152 = t2 * t4 * t22 + t151;
+    let t152 = fma(t2 * t4, t22, t151);
     let t153 = t2 * t5 * t123;
     let t154 = t3 * t4 * t123;
     let t155 = t153 + t154;
@@ -2293,148 +3512,274 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t162 = t159 + t161;
     let t163 = t2 * t160;
     let t164 = t38 + t163;
-    let t165 = p.i6xx * (t0 * t37 + t1 * t158) + p.i6zz * (t0 * t162 + t1 * t164);
+    let t165 = fma(p.i6zz, fma(t1, t164, t0 * t162), p.i6xx * fma(t1, t158, t0 * t37));
     let t166 = t20 + t21;
     let t167 = p.o6z * p.m6 * t5;
     let t168 = t83 + t90 - t167;
     let t169 = p.o6z * p.m6 * t3 * t4;
-    let t170 = p.o4z * (t90 - 2.0 * t167);
+    let t170 = p.o4z * fma(-2.0, t167, t90);
     let t171 = t7 * t8 * t9 * t58;
     let t172 = t0 * t105;
     let t173 = t1
-        * (2.0 * t3 * (t5 * (2.0 * t0 * t77 - t1 * t67) - t1 * t88 + t0 * t95) + t0 * t99
-            - 2.0 * t1 * t104);
+        * fma(
+            -2.0 * t1,
+            t104,
+            fma(
+                t0,
+                t99,
+                2.0 * t3
+                    * fma(t0, t95, fma(-t1, t88, t5 * fma(-t1, t67, 2.0 * t0 * t77))),
+            ),
+        );
     let t174 = p.o3z * p.o6z * p.m6 * t3 * t5;
     let t175 = t1
-        * (2.0 * t2 * t96
-            + 2.0 * t3
-                * (t5 * (t0 * (2.0 * t76 - 2.0 * t3 * t61) + 2.0 * t1 * (t2 * t75 - t66))
-                    + t0 * (2.0 * t93 - t3 * t82) + t1 * (t2 * t92 - 2.0 * t87))
-            + t1 * (-2.0 * t174 - 2.0 * p.o3z * t3 * t84)
-            + 2.0 * p.o3z * p.o6z * p.m6 * t0 * t3 * t4);
+        * fma(
+            2.0 * p.o3z * p.o6z * p.m6 * t0 * t3,
+            t4,
+            fma(
+                t1,
+                fma(-2.0 * p.o3z * t3, t84, -2.0 * t174),
+                fma(
+                    2.0 * t3,
+                    fma(
+                        t1,
+                        fma(-2.0, t87, t2 * t92),
+                        fma(
+                            t0,
+                            fma(-t3, t82, 2.0 * t93),
+                            t5
+                                * fma(
+                                    2.0 * t1,
+                                    fma(t2, t75, -t66),
+                                    t0 * fma(-2.0 * t3, t61, 2.0 * t76),
+                                ),
+                        ),
+                    ),
+                    2.0 * t2 * t96,
+                ),
+            ),
+        );
     let t176 = t2 * t111;
-    let t177 = t3 * (t2 * t106 - 2.0 * t3 * t110);
+    let t177 = t3 * fma(-2.0 * t3, t110, t2 * t106);
     let t178 = p.o3z * t3 * t118;
-    let t179 = t62 - 2.0 * t108;
-    let t180 = 2.0 * t74 - t57;
-    let t181 = t107 - 2.0 * t64;
+    let t179 = fma(-2.0, t108, t62);
+    let t180 = fma(2.0, t74, -t57);
+    let t181 = fma(-2.0, t64, t107);
     let t182 = p.o3z * p.o6z * p.m6 * t5;
     let t183 = t5 * t179;
     let t184 = t1
-        * (2.0 * t3
-            * (t4 * t78
-                + t5
-                    * (t0 * (2.0 * t2 * t179 + 2.0 * t3 * t180)
-                        + 2.0 * t1 * (t3 * t181 + t2 * t180))
-                - 2.0 * p.o4z * p.o6z * p.m6 * t0 * t3 * t5
-                + t1 * (-2.0 * p.o4z * p.o6z * p.m6 * t2 * t5 - t182))
-            + t1 * (2.0 * t4 * t97 + 2.0 * t183)
-            + 2.0 * t0
-                * (t4 * t4 * t72 - t5 * t101
-                    + t6 * t8 * t9 * (4.0 * p.i6zz * t4 * t5 - 4.0 * p.i6xx * t4 * t5)));
+        * fma(
+            2.0 * t0,
+            fma(
+                t6 * t8 * t9,
+                fma(-4.0 * p.i6xx * t4, t5, 4.0 * p.i6zz * t4 * t5),
+                fma(-t5, t101, t4 * t4 * t72),
+            ),
+            fma(
+                t1,
+                fma(2.0, t183, 2.0 * t4 * t97),
+                2.0 * t3
+                    * fma(
+                        t1,
+                        -2.0 * p.o4z * p.o6z * p.m6 * t2 * t5 - t182,
+                        fma(
+                            -2.0 * p.o4z * p.o6z * p.m6 * t0 * t3,
+                            t5,
+                            fma(
+                                t5,
+                                fma(
+                                    2.0 * t1,
+                                    fma(t2, t180, t3 * t181),
+                                    t0 * fma(2.0 * t3, t180, 2.0 * t2 * t179),
+                                ),
+                                t4 * t78,
+                            ),
+                        ),
+                    ),
+            ),
+        );
     let t185 = t3
-        * (2.0 * t182 + t3 * (2.0 * t183 + 2.0 * t4 * t61)
-            + 2.0 * t2
-                * (p.o4z * p.o6z * p.m6 * t5 + t4 * t109 + t5 * (2.0 * t59 - t73)));
+        * fma(
+            2.0 * t2,
+            fma(t5, fma(2.0, t59, -t73), fma(t4, t109, p.o4z * p.o6z * p.m6 * t5)),
+            fma(t3, fma(2.0 * t4, t61, 2.0 * t183), 2.0 * t182),
+        );
     let t186 = t4 * t112;
     let t187 = t5 * t181;
-    let t188 = 2.0 * t5 * t6 * t7 * t50 - 2.0 * t4 * t7 * t8 * t9 * t58;
-    let t189 = 2.0 * t4 * t6 * t7 * t50 - 2.0 * t5 * t7 * t8 * t9 * t63;
-    let t190 = 2.0 * t5 * t6 * t7 * t68 - 2.0 * t4 * t7 * t8 * t9 * t63;
-    let t191 = 2.0 * t6 * t7 * t68 + 2.0 * t5 * t188;
+    let t188 = fma(-2.0 * t4 * t7 * t8 * t9, t58, 2.0 * t5 * t6 * t7 * t50);
+    let t189 = fma(-2.0 * t5 * t7 * t8 * t9, t63, 2.0 * t4 * t6 * t7 * t50);
+    let t190 = fma(-2.0 * t4 * t7 * t8 * t9, t63, 2.0 * t5 * t6 * t7 * t68);
+    let t191 = fma(2.0 * t5, t188, 2.0 * t6 * t7 * t68);
     let t192 = t1
-        * (2.0 * t3
-            * (t5
-                * (t0 * (2.0 * t2 * t188 + 2.0 * t3 * t189)
-                    + 2.0 * t1 * (t3 * t190 + t2 * t189))
-                + t0 * (2.0 * t2 * t6 * t7 * t68 - 2.0 * t3 * t7 * t8 * t9 * t58)
-                + t1 * (2.0 * t3 * t6 * t7 * t50 - 2.0 * t2 * t7 * t8 * t9 * t58))
-            + t1 * t191
-            + 2.0 * t0 * (2.0 * t4 * t5 * t6 * t7 * t68 - t7 * t8 * t9 * t103));
+        * fma(
+            2.0 * t0,
+            fma(-t7 * t8 * t9, t103, 2.0 * t4 * t5 * t6 * t7 * t68),
+            fma(
+                t1,
+                t191,
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(-2.0 * t2 * t7 * t8 * t9, t58, 2.0 * t3 * t6 * t7 * t50),
+                        fma(
+                            t0,
+                            fma(-2.0 * t3 * t7 * t8 * t9, t58, 2.0 * t2 * t6 * t7 * t68),
+                            t5
+                                * fma(
+                                    2.0 * t1,
+                                    fma(t2, t189, t3 * t190),
+                                    t0 * fma(2.0 * t3, t189, 2.0 * t2 * t188),
+                                ),
+                        ),
+                    ),
+            ),
+        );
     let t193 = t3
-        * (t3 * t191
-            + 2.0 * t2
-                * (t5 * (2.0 * t4 * t6 * t7 * t68 - 2.0 * t5 * t7 * t8 * t9 * t58)
-                    - t7 * t8 * t9 * t63));
+        * fma(
+            2.0 * t2,
+            fma(
+                -t7 * t8 * t9,
+                t63,
+                t5 * fma(-2.0 * t5 * t7 * t8 * t9, t58, 2.0 * t4 * t6 * t7 * t68),
+            ),
+            t3 * t191,
+        );
     let t194 = t5 * t190;
     let t195 = p.i6xx * t8 * t9;
     let t196 = p.i6zz * t8 * t9;
-    let t197 = 2.0 * t196 - 2.0 * t195;
-    let t198 = 4.0 * t195 - 4.0 * t196 + t7 * t7 * t197;
-    let t199 = t5 * t198 - 2.0 * t4 * t6 * t9 * t9 * t58 + 2.0 * t4 * t6 * t8 * t8 * t58;
-    let t200 = t4 * t198 - 2.0 * t5 * t6 * t9 * t9 * t63 + 2.0 * t5 * t6 * t8 * t8 * t63;
-    let t201 = 2.0 * t195 - 2.0 * t196;
+    let t197 = fma(-2.0, t195, 2.0 * t196);
+    let t198 = fma(t7 * t7, t197, fma(-4.0, t196, 4.0 * t195));
+    let t199 = fma(
+        2.0 * t4 * t6 * t8 * t8,
+        t58,
+        fma(-2.0 * t4 * t6 * t9 * t9, t58, t5 * t198),
+    );
+    let t200 = fma(
+        2.0 * t5 * t6 * t8 * t8,
+        t63,
+        fma(-2.0 * t5 * t6 * t9 * t9, t63, t4 * t198),
+    );
+    let t201 = fma(-2.0, t196, 2.0 * t195);
     let t202 = t7 * t7 * t201;
-    let t203 = 4.0 * t196 - 4.0 * t195 + t202;
-    let t204 = t5 * t203 - 2.0 * t4 * t6 * t9 * t9 * t63 + 2.0 * t4 * t6 * t8 * t8 * t63;
-    let t205 = t6 * t8 * t8 * t58 - t6 * t9 * t9 * t58;
-    let t206 = 4.0 * t196 - 4.0 * t195 + t202 + 2.0 * t5 * t199;
+    let t203 = fma(-4.0, t195, 4.0 * t196) + t202;
+    let t204 = fma(
+        2.0 * t4 * t6 * t8 * t8,
+        t63,
+        fma(-2.0 * t4 * t6 * t9 * t9, t63, t5 * t203),
+    );
+    let t205 = fma(-t6 * t9 * t9, t58, t6 * t8 * t8 * t58);
+    let t206 = fma(2.0 * t5, t199, fma(-4.0, t195, 4.0 * t196) + t202);
     let t207 = t1
-        * (2.0 * t3
-            * (t5
-                * (t0 * (2.0 * t2 * t199 + 2.0 * t3 * t200)
-                    + 2.0 * t1 * (t3 * t204 + t2 * t200))
-                + t0 * (t2 * t203 + 2.0 * t3 * t205)
-                + t1 * (t3 * t198 + 2.0 * t2 * t205)) + t1 * t206
-            + 2.0 * t0 * (t4 * t5 * t203 - t6 * t9 * t9 * t103 + t6 * t8 * t8 * t103));
+        * fma(
+            2.0 * t0,
+            fma(t6 * t8 * t8, t103, fma(-t6 * t9 * t9, t103, t4 * t5 * t203)),
+            fma(
+                t1,
+                t206,
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(2.0 * t2, t205, t3 * t198),
+                        fma(
+                            t0,
+                            fma(2.0 * t3, t205, t2 * t203),
+                            t5
+                                * fma(
+                                    2.0 * t1,
+                                    fma(t2, t200, t3 * t204),
+                                    t0 * fma(2.0 * t3, t200, 2.0 * t2 * t199),
+                                ),
+                        ),
+                    ),
+            ),
+        );
     let t208 = t3
-        * (t3 * t206
-            + 2.0 * t2
-                * (t6 * t8 * t8 * t63 - t6 * t9 * t9 * t63
-                    + t5
-                        * (t4 * t203 - 2.0 * t5 * t6 * t9 * t9 * t58
-                            + 2.0 * t5 * t6 * t8 * t8 * t58)));
+        * fma(
+            2.0 * t2,
+            fma(
+                t5,
+                fma(
+                    2.0 * t5 * t6 * t8 * t8,
+                    t58,
+                    fma(-2.0 * t5 * t6 * t9 * t9, t58, t4 * t203),
+                ),
+                fma(-t6 * t9 * t9, t63, t6 * t8 * t8 * t63),
+            ),
+            t3 * t206,
+        );
     let t209 = t5 * t204;
     let t210 = t1 * t137;
-    let t211 = t1 * (t2 * t130 - t133);
-    let t212 = t0 * (t126 - t3 * t136);
-    let t213 = t129 + t7 * (t127 - t134);
-    let t214 = t1 * (t2 * t213 + t3 * (t7 * (t4 * t6 * t68 - t121) - t124));
+    let t211 = t1 * fma(t2, t130, -t133);
+    let t212 = t0 * fma(-t3, t136, t126);
+    let t213 = fma(t7, t127 - t134, t129);
+    let t214 = t1 * fma(t3, fma(t7, fma(t4 * t6, t68, -t121), -t124), t2 * t213);
     let t215 = t0
-        * (t3 * t213
-            + t2 * (t7 * (t120 - t5 * t8 * t9 * t63) - p.o6z * p.m6 * t5 * t22));
-    let t216 = t6 * t122 - t4 * t7 * t7 * t50;
-    let t217 = t1 * (t2 * t216 + t3 * (t6 * t128 - t5 * t7 * t7 * t68));
-    let t218 = t0 * (t3 * t216 + t2 * (t6 * t135 - t5 * t7 * t7 * t50));
-    let t219 = t4 * t6 * t197 - t5 * t9 * t9 * t58 + t5 * t8 * t8 * t58;
+        * fma(
+            t2,
+            fma(-p.o6z * p.m6 * t5, t22, t7 * fma(-t5 * t8 * t9, t63, t120)),
+            t3 * t213,
+        );
+    let t216 = fma(-t4 * t7 * t7, t50, t6 * t122);
+    let t217 = t1 * fma(t3, fma(-t5 * t7 * t7, t68, t6 * t128), t2 * t216);
+    let t218 = t0 * fma(t2, fma(-t5 * t7 * t7, t50, t6 * t135), t3 * t216);
+    let t219 = fma(t5 * t8 * t8, t58, fma(-t5 * t9 * t9, t58, t4 * t6 * t197));
     let t220 = t1
-        * (t2 * t7 * t219
-            + t3 * t7 * (t5 * t6 * t201 - t4 * t9 * t9 * t58 + t4 * t8 * t8 * t58));
+        * fma(
+            t3 * t7,
+            fma(t4 * t8 * t8, t58, fma(-t4 * t9 * t9, t58, t5 * t6 * t201)),
+            t2 * t7 * t219,
+        );
     let t221 = t0
-        * (t3 * t7 * t219
-            + t2 * t7 * (t5 * t6 * t197 - t4 * t9 * t9 * t63 + t4 * t8 * t8 * t63));
+        * fma(
+            t2 * t7,
+            fma(t4 * t8 * t8, t63, fma(-t4 * t9 * t9, t63, t5 * t6 * t197)),
+            t3 * t7 * t219,
+        );
     let t222 = t0 * t139;
     let t223 = t0 * t146;
     let t224 = t223 - t21;
     let t225 = p.i6zz * t224;
     let t226 = t7
-        * (t6 * (t0 * t144 - t1 * t142) + t8 * t9 * (p.i6xx * (t20 - t19) + t225));
-    let t227 = p.o6z * p.m6 * (t0 * t155 - t1 * t152);
-    let t228 = t0 * (t143 - t3 * t5 * t50);
+        * fma(t8 * t9, fma(p.i6xx, t20 - t19, t225), t6 * fma(-t1, t142, t0 * t144));
+    let t227 = p.o6z * p.m6 * fma(-t1, t152, t0 * t155);
+    let t228 = t0 * fma(-t3 * t5, t50, t143);
     let t229 = t19 + t223;
     let t230 = p.i6zz * t229;
-    let t231 = t8 * t9 * (p.i6xx * t166 + t230);
-    let t232 = t7 * (t6 * (t228 + t1 * (t2 * t5 * t68 - t141)) + t231);
-    let t233 = t1 * (t2 * t4 * t123 - t151);
-    let t234 = p.o6z * p.m6 * (t0 * (t153 - t3 * t4 * t22) + t233);
+    let t231 = t8 * t9 * fma(p.i6xx, t166, t230);
+    let t232 = t7 * fma(t6, fma(t1, fma(t2 * t5, t68, -t141), t228), t231);
+    let t233 = t1 * fma(t2 * t4, t123, -t151);
+    let t234 = p.o6z * p.m6 * fma(t0, fma(-t3 * t4, t22, t153), t233);
     let t235 = t6 * t150;
     let t236 = t7 * t7 * t145;
     let t237 = t7
-        * (t6
-            * (t0 * (t2 * t5 * t197 + t3 * t4 * t197)
-                + t1 * (t2 * t4 * t197 + t3 * t5 * t201)) - t9 * t9 * t149
-            + t8 * t8 * t149);
+        * fma(
+            t8 * t8,
+            t149,
+            fma(
+                -t9 * t9,
+                t149,
+                t6
+                    * fma(
+                        t1,
+                        fma(t3 * t5, t201, t2 * t4 * t197),
+                        t0 * fma(t3 * t4, t197, t2 * t5 * t197),
+                    ),
+            ),
+        );
     let t238 = t1 * t37;
     let t239 = t0 * t158;
     let t240 = t1 * t162;
     let t241 = t0 * t164;
-    let t242 = t9 * (p.i6xx * (t239 - t238) + p.i6zz * (t241 - t240));
+    let t242 = t9 * fma(p.i6zz, t241 - t240, p.i6xx * (t239 - t238));
     let t243 = p.i5zz * t224;
     let t244 = t9
-        * (p.i6xx * (t0 * (t39 - t38) + t1 * (t159 - t36))
-            + p.i6zz * (t0 * (t163 - t157) + t1 * (t35 - t161)));
+        * fma(
+            p.i6zz,
+            fma(t1, t35 - t161, t0 * (t163 - t157)),
+            p.i6xx * fma(t1, t159 - t36, t0 * (t39 - t38)),
+        );
     let t245 = p.i5zz * t229;
-    let t246 = t9 * (p.i6xx * (t239 + t240) + p.i6zz * (t238 + t241));
+    let t246 = t9 * fma(p.i6zz, t238 + t241, p.i6xx * (t239 + t240));
     let t247 = t2 * t5 * t7 * t8;
     let t248 = t3 * t4 * t7 * t8;
     let t249 = t2 * t4 * t7 * t8;
@@ -2443,204 +3788,472 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t252 = t26 - t27;
     let t253 = t32 + t33;
     let t254 = t9
-        * (p.i6xx * (t0 * (t2 * t252 + t3 * t253) + t1 * (t3 * t28 + t2 * t253))
-            + p.i6zz * (t0 * (t2 * t28 + t3 * t34) + t1 * (t2 * t34 + t3 * t252)));
+        * fma(
+            p.i6zz,
+            fma(t1, fma(t3, t252, t2 * t34), t0 * fma(t3, t34, t2 * t28)),
+            p.i6xx * fma(t1, fma(t2, t253, t3 * t28), t0 * fma(t3, t253, t2 * t252)),
+        );
     let t255 = p.i6yy * t7 * (t18 - t17);
     let t256 = p.i6yy * t7 * t147;
     let t257 = p.i6yy * t6 * t166;
     let t258 = p.o6z * p.m6 * t2 * t4;
-    let t259 = -2.0 * t3 * t168 - 2.0 * t258;
-    let t260 = p.o3z * (2.0 * p.o6z * p.m6 * t3 * t5 - 2.0 * t258);
+    let t259 = fma(-2.0, t258, -2.0 * t3 * t168);
+    let t260 = p.o3z * fma(-2.0, t258, 2.0 * p.o6z * p.m6 * t3 * t5);
     let t261 = t7 * t9 * t9 * t58;
     let t262 = t7 * t8 * t8 * t58;
     let t263 = p.i6yy * t7;
-    let t264 = 0.5 * t172 + 0.5 * t173;
-    let t265 = t174 + 0.5 * t175 + 0.5 * t176 + 0.5 * t177 - t178;
-    let t266 = 0.5 * t184 + 0.5 * t185 + 0.5 * t186 + 0.5 * t187;
-    let t267 = 0.5 * t192 + 0.5 * t193 + 0.5 * t194;
-    let t268 = t195 - t196 + 0.5 * t207 + 0.5 * t208 + 0.5 * t209;
-    let t269 = 0.5 * t211 - 0.5 * t210 + 0.5 * t212 + 0.5 * t222;
-    let t270 = 0.5 * t214 + 0.5 * t215 + 0.5 * t226 + 0.5 * t227;
-    let t271 = 0.5 * t217 + 0.5 * t218 + 0.5 * t225 + 0.5 * t242 + 0.5 * t243;
-    let t272 = 0.5 * t220 + 0.5 * t221 + 0.5 * t255;
-    let t273 = 0.5 * t214 + 0.5 * t215 + 0.5 * t232 + 0.5 * t234;
-    let t274 = 0.5 * t217 + 0.5 * t218 + 0.5 * t230 + 0.5 * t244 + 0.5 * t245;
-    let t275 = 0.5 * t220 + 0.5 * t221 + 0.5 * t256;
-    let t276 = 0.5 * t230 + 0.5 * t235 - 0.5 * t236 + 0.5 * t245 + 0.5 * t246;
-    let t277 = 0.5 * t237 + 0.5 * t256;
-    let t278 = 0.5 * t251 + 0.5 * t254 + 0.5 * t257;
-    let t279 = 0.5 * t210 + 0.5 * t211 + 0.5 * t212 - 0.5 * t222;
-    let t280 = 0.5 * t214 + 0.5 * t215 - 0.5 * t226 - 0.5 * t227;
-    let t281 = 0.5 * t217 + 0.5 * t218 - 0.5 * t225 - 0.5 * t242 - 0.5 * t243;
-    let t282 = 0.5 * t220 + 0.5 * t221 - 0.5 * t255;
-    let t283 = 0.5 * t260 - t85;
+    let t264 = fma(0.5, t173, 0.5 * t172);
+    let t265 = fma(0.5, t177, fma(0.5, t176, fma(0.5, t175, t174))) - t178;
+    let t266 = fma(0.5, t187, fma(0.5, t186, fma(0.5, t185, 0.5 * t184)));
+    let t267 = fma(0.5, t194, fma(0.5, t193, 0.5 * t192));
+    let t268 = fma(0.5, t209, fma(0.5, t208, fma(0.5, t207, t195 - t196)));
+    let t269 = fma(0.5, t222, fma(0.5, t212, fma(-0.5, t210, 0.5 * t211)));
+    let t270 = fma(0.5, t227, fma(0.5, t226, fma(0.5, t215, 0.5 * t214)));
+    let t0_f = fma(0.5, t242, fma(0.5, t225, fma(0.5, t218, 0.5 * t217)));
+    let t271 = fma(0.5, t243, t0_f);
+    let t272 = fma(0.5, t255, fma(0.5, t221, 0.5 * t220));
+    let t273 = fma(0.5, t234, fma(0.5, t232, fma(0.5, t215, 0.5 * t214)));
+    let t1_f = fma(0.5, t244, fma(0.5, t230, fma(0.5, t218, 0.5 * t217)));
+    let t274 = fma(0.5, t245, t1_f);
+    let t275 = fma(0.5, t256, fma(0.5, t221, 0.5 * t220));
+    let t2_f = fma(0.5, t245, fma(-0.5, t236, fma(0.5, t235, 0.5 * t230)));
+    let t276 = fma(0.5, t246, t2_f);
+    let t277 = fma(0.5, t256, 0.5 * t237);
+    let t278 = fma(0.5, t257, fma(0.5, t254, 0.5 * t251));
+    let t279 = fma(-0.5, t222, fma(0.5, t212, fma(0.5, t211, 0.5 * t210)));
+    let t280 = fma(-0.5, t227, fma(-0.5, t226, fma(0.5, t215, 0.5 * t214)));
+    let t3_f = fma(-0.5, t242, fma(-0.5, t225, fma(0.5, t218, 0.5 * t217)));
+    let t281 = fma(-0.5, t243, t3_f);
+    let t282 = fma(-0.5, t255, fma(0.5, t221, 0.5 * t220));
+    let t283 = fma(0.5, t260, -t85);
     let t284 = dq5 * t6 * t7 * t50;
     let t285 = dq6 * t7 * t7 * t197;
     let t286 = dq2 * p.o3z * t259;
-    let t287 = p.o3z * p.o6z * p.m6 * t16 - t85;
+    let t287 = fma(p.o3z * p.o6z * p.m6, t16, -t85);
     let t288 = dq2 * t6 * t7 * t50;
     let t289 = dq3 * t6 * t7 * t50;
     let t290 = dq4 * t6 * t7 * t50;
     let t291 = dq5 * t6 * t8 * t9 * t58;
-    let t292 = 0.5 * t262 - 0.5 * t261 - 0.5 * t263;
+    let t292 = fma(-0.5, t263, fma(-0.5, t261, 0.5 * t262));
     let t293 = dq6 * t292;
     let t294 = dq2 * t7 * t7 * t197;
     let t295 = dq3 * t7 * t7 * t197;
     let t296 = dq4 * t7 * t7 * t197;
     let t297 = dq5 * t292;
-    let t298 = 0.5 * t222 - 0.5 * t210 - 0.5 * t211 - 0.5 * t212;
-    let t299 = 0.5 * t214 + 0.5 * t215 - 0.5 * t232 - 0.5 * t234;
-    let t300 = 0.5 * t217 + 0.5 * t218 - 0.5 * t230 - 0.5 * t244 - 0.5 * t245;
-    let t301 = 0.5 * t220 + 0.5 * t221 - 0.5 * t256;
+    let t298 = fma(-0.5, t212, fma(-0.5, t211, fma(-0.5, t210, 0.5 * t222)));
+    let t299 = fma(-0.5, t234, fma(-0.5, t232, fma(0.5, t215, 0.5 * t214)));
+    let t4_f = fma(-0.5, t244, fma(-0.5, t230, fma(0.5, t218, 0.5 * t217)));
+    let t300 = fma(-0.5, t245, t4_f);
+    let t301 = fma(-0.5, t256, fma(0.5, t221, 0.5 * t220));
     let t302 = dq4 * p.o4z * p.o6z * p.m6 * t4;
     let t303 = dq2 * p.o4z * p.o6z * p.m6 * t4;
     let t304 = dq3 * p.o4z * p.o6z * p.m6 * t4;
-    let t305 = 0.5 * t226 - 0.5 * t214 - 0.5 * t215 + 0.5 * t227;
-    let t306 = 0.5 * t232 - 0.5 * t214 - 0.5 * t215 + 0.5 * t234;
-    let t307 = 0.5 * t235 - 0.5 * t230 - 0.5 * t236 - 0.5 * t245 - 0.5 * t246;
-    let t308 = 0.5 * t237 - 0.5 * t256;
-    let t309 = 0.5 * t225 - 0.5 * t217 - 0.5 * t218 + 0.5 * t242 + 0.5 * t243;
-    let t310 = 0.5 * t230 - 0.5 * t217 - 0.5 * t218 + 0.5 * t244 + 0.5 * t245;
-    let t311 = 0.5 * t230 - 0.5 * t235 + 0.5 * t236 + 0.5 * t245 + 0.5 * t246;
-    let t312 = 0.5 * t251 + 0.5 * t254 - 0.5 * t257;
-    let t313 = 0.5 * t262 - 0.5 * t261 + 0.5 * t263;
+    let t305 = fma(0.5, t227, fma(-0.5, t215, fma(-0.5, t214, 0.5 * t226)));
+    let t306 = fma(0.5, t234, fma(-0.5, t215, fma(-0.5, t214, 0.5 * t232)));
+    let t5_f = fma(-0.5, t245, fma(-0.5, t236, fma(-0.5, t230, 0.5 * t235)));
+    let t307 = fma(-0.5, t246, t5_f);
+    let t308 = fma(-0.5, t256, 0.5 * t237);
+    let t6_f = fma(0.5, t242, fma(-0.5, t218, fma(-0.5, t217, 0.5 * t225)));
+    let t309 = fma(0.5, t243, t6_f);
+    let t7_f = fma(0.5, t244, fma(-0.5, t218, fma(-0.5, t217, 0.5 * t230)));
+    let t310 = fma(0.5, t245, t7_f);
+    let t8_f = fma(0.5, t245, fma(0.5, t236, fma(-0.5, t235, 0.5 * t230)));
+    let t311 = fma(0.5, t246, t8_f);
+    let t312 = fma(-0.5, t257, fma(0.5, t254, 0.5 * t251));
+    let t313 = fma(0.5, t263, fma(-0.5, t261, 0.5 * t262));
     let t314 = dq6 * t313;
     let t315 = t195 - t196;
-    let t316 = 0.5 * t255 - 0.5 * t220 - 0.5 * t221;
-    let t317 = 0.5 * t256 - 0.5 * t220 - 0.5 * t221;
-    let t318 = 0.5 * t256 - 0.5 * t237;
-    let t319 = 0.5 * t257 - 0.5 * t251 - 0.5 * t254;
-    let t320 = 0.5 * t261 - 0.5 * t262 - 0.5 * t263;
+    let t316 = fma(-0.5, t221, fma(-0.5, t220, 0.5 * t255));
+    let t317 = fma(-0.5, t221, fma(-0.5, t220, 0.5 * t256));
+    let t318 = fma(-0.5, t237, 0.5 * t256);
+    let t319 = fma(-0.5, t254, fma(-0.5, t251, 0.5 * t257));
+    let t320 = fma(-0.5, t263, fma(-0.5, t262, 0.5 * t261));
     let t321 = dq5 * t320;
     let t322 = p.g * t2 * (t80 - t83 + t167);
-    let t323 = t1 * (p.g * t3 * t168 + p.g * p.o6z * p.m6 * t2 * t4);
-    let t324 = p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t40 + t42 + t45 + t91
-        + t1 * t105 + t3 * t111 + t5 * t112
-        + p.o2y * (p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6) + 2.0 * t114 + 2.0 * t116)
-        + p.o3z * (t117 + 2.0 * t2 * t118) + p.o3y * (t114 + 2.0 * t116)
-        + p.o5y * p.o5y * t115 + t119;
+    let t323 = t1 * fma(p.g * p.o6z * p.m6 * t2, t4, p.g * t3 * t168);
+    let t9_f = fma(
+        t5,
+        t112,
+        fma(
+            t3,
+            t111,
+            fma(
+                t1,
+                t105,
+                p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t40 + t42 + t45 + t91,
+            ),
+        ),
+    );
+    let t10_f = fma(
+        p.o3y,
+        fma(2.0, t116, t114),
+        fma(
+            p.o3z,
+            fma(2.0 * t2, t118, t117),
+            fma(
+                p.o2y,
+                fma(
+                    2.0,
+                    t116,
+                    fma(2.0, t114, p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6)),
+                ),
+                t9_f,
+            ),
+        ),
+    );
+    let t324 = fma(p.o5y * p.o5y, t115, t10_f) + t119;
     let t325 = 1.0 / t324;
-    let t326 = (t1 * t132 + t138) * t325;
-    let t327 = (t138 + t1 * t139) * t325;
-    let t328 = (t7 * t150 + p.o6z * p.m6 * (t0 * t152 + t1 * t155)) * t325;
-    let t329 = (t148 + t9 * t165 + p.i5zz * t147) * t325;
+    let t326 = fma(t1, t132, t138) * t325;
+    let t327 = fma(t1, t139, t138) * t325;
+    let t328 = fma(p.o6z * p.m6, fma(t1, t155, t0 * t152), t7 * t150) * t325;
+    let t329 = fma(p.i5zz, t147, fma(t9, t165, t148)) * t325;
     let t330 = p.i6yy * t7 * t166 * t325;
-    let t331 = p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t40 + t42 + t46 + t51
-        + p.o3z * (t117 + 2.0 * t2 * t168 - 2.0 * t169) + t170 - t324 * t326 * t326;
+    let t331 = fma(
+        -t324 * t326,
+        t326,
+        fma(
+            p.o3z,
+            fma(-2.0, t169, fma(2.0 * t2, t168, t117)),
+            p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t40 + t42 + t46 + t51,
+        ) + t170,
+    );
     let t332 = 1.0 / t331;
     let t333 = t332
-        * (p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51
-            + p.o4z * (t90 - 2.0 * t167 + p.o3z * t2 * t89)
-            + p.o3z * (p.o6z * p.m6 * t12 + p.m3 * p.c3z * t2) - t324 * t326 * t327);
+        * fma(
+            -t324 * t326,
+            t327,
+            fma(
+                p.o3z,
+                fma(p.m3 * p.c3z, t2, p.o6z * p.m6 * t12),
+                fma(
+                    p.o4z,
+                    fma(p.o3z * t2, t89, fma(-2.0, t167, t90)),
+                    p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51,
+                ),
+            ),
+        );
     let t334 = t332
-        * (p.i4yy + p.i5yy + p.i6yy + t51 + p.o6z * p.m6 * (p.o6z - t43 + p.o3z * t12)
-            - t324 * t326 * t328);
-    let t335 = t332 * (t171 - t324 * t326 * t329);
-    let t336 = t332 * (t44 - t324 * t326 * t330);
-    let t337 = p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51 + t170
-        - t324 * t327 * t327 - t331 * t333 * t333;
+        * fma(
+            -t324 * t326,
+            t328,
+            fma(
+                p.o6z * p.m6,
+                fma(p.o3z, t12, p.o6z - t43),
+                p.i4yy + p.i5yy + p.i6yy + t51,
+            ),
+        );
+    let t335 = t332 * fma(-t324 * t326, t329, t171);
+    let t336 = t332 * fma(-t324 * t326, t330, t44);
+    let t337 = fma(
+        -t331 * t333,
+        t333,
+        fma(
+            -t324 * t327,
+            t327,
+            p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51 + t170,
+        ),
+    );
     let t338 = 1.0 / t337;
     let t339 = t338
-        * (p.i4yy + p.i5yy + p.i6yy + t51 + p.o6z * p.m6 * (p.o6z - t43)
-            - t324 * t327 * t328 - t331 * t333 * t334);
-    let t340 = t338 * (t171 - t324 * t327 * t329 - t331 * t333 * t335);
-    let t341 = t338 * (t44 - t324 * t327 * t330 - t331 * t333 * t336);
-    let t342 = p.i4yy + p.i5yy + p.i6yy + t46 + t51 - t324 * t328 * t328
-        - t331 * t334 * t334 - t337 * t339 * t339;
+        * fma(
+            -t331 * t333,
+            t334,
+            fma(
+                -t324 * t327,
+                t328,
+                fma(p.o6z * p.m6, p.o6z - t43, p.i4yy + p.i5yy + p.i6yy + t51),
+            ),
+        );
+    let t340 = t338 * fma(-t331 * t333, t335, fma(-t324 * t327, t329, t171));
+    let t341 = t338 * fma(-t331 * t333, t336, fma(-t324 * t327, t330, t44));
+    let t342 = fma(
+        -t337 * t339,
+        t339,
+        fma(
+            -t331 * t334,
+            t334,
+            fma(-t324 * t328, t328, p.i4yy + p.i5yy + p.i6yy + t46 + t51),
+        ),
+    );
     let t343 = 1.0 / t342;
     let t344 = t343
-        * (t171 - t324 * t328 * t329 - t331 * t334 * t335 - t337 * t339 * t340);
+        * fma(
+            -t337 * t339,
+            t340,
+            fma(-t331 * t334, t335, fma(-t324 * t328, t329, t171)),
+        );
     let t345 = t343
-        * (t44 - t324 * t328 * t330 - t331 * t334 * t336 - t337 * t339 * t341);
-    let t346 = p.i5zz + t45 + t119 - t324 * t329 * t329 - t331 * t335 * t335
-        - t337 * t340 * t340 - t342 * t344 * t344;
+        * fma(-t337 * t339, t341, fma(-t331 * t334, t336, fma(-t324 * t328, t330, t44)));
+    let t11_f = fma(
+        -t337 * t340,
+        t340,
+        fma(-t331 * t335, t335, fma(-t324 * t329, t329, p.i5zz + t45 + t119)),
+    );
+    let t346 = fma(-t342 * t344, t344, t11_f);
     let t347 = 1.0 / t346;
     let t348 = t347
-        * (-t324 * t329 * t330 - t331 * t335 * t336 - t337 * t340 * t341
-            - t342 * t344 * t345);
-    let t349 = u[0]
-        - dq1 * (dq2 * t264 + dq3 * t265 + dq4 * t266 + dq5 * t267 + dq6 * t268)
-        - dq2
-            * (dq1 * t264 + dq2 * (t0 * t132 - t210) + dq3 * t269 + dq4 * t270
-                + dq5 * t271 + dq6 * t272)
-        - dq3
-            * (dq1 * t265 + dq2 * t269 + dq3 * (t211 + t212) + dq4 * t273 + dq5 * t274
-                + dq6 * t275)
-        - dq4
-            * (dq1 * t266 + dq2 * t270 + dq3 * t273
-                + dq4
-                    * (t7 * (t231 + t6 * (t228 + t1 * (t3 * t4 * t68 - t140)))
-                        + p.o6z * p.m6 * (t233 + t0 * (t154 - t2 * t5 * t22)))
-                + dq5 * t276 + dq6 * t277)
-        - dq5
-            * (dq1 * t267 + dq2 * t271 + dq3 * t274 + dq4 * t276
-                + dq5 * t9
-                    * (p.i6xx * (t0 * (t247 + t248) + t1 * (t249 - t250))
-                        + p.i6zz * (t0 * (-t247 - t248) + t1 * (t250 - t249)))
-                + dq6 * t278)
-        - dq6 * (dq1 * t268 + dq2 * t272 + dq3 * t275 + dq4 * t277 + dq5 * t278);
-    let t350 = u[1] - t0 * (t322 + p.g * (t98 + t169 - p.m2 * p.c2z)) - t323
-        - dq1
-            * (dq1 * (-0.5 * t172 - 0.5 * t173) + dq3 * t279 + dq4 * t280 + dq5 * t281
-                + dq6 * t282)
-        - dq2 * (0.5 * dq3 * p.o3z * t259 + dq4 * t283 + t284 + 0.5 * t285)
-        - dq3
-            * (t284 + 0.5 * t285 + dq1 * t279 + 0.5 * t286
-                + dq3
-                    * (p.o3z * (p.o6z * p.m6 * t16 - p.m3 * p.c3z * t3)
-                        - p.o3z * p.o4z * t3 * t89) + dq4 * t287)
-        - dq4
-            * (t284 + 0.5 * t285 + dq1 * t280 + dq2 * t283 + dq3 * t287
-                + dq4 * p.o6z * p.m6 * (p.o3z * t16 - p.o4z * t4))
-        - dq5 * (dq1 * t281 + t288 + t289 + t290 + t291 + t293)
-        - dq6 * (dq1 * t282 + 0.5 * t294 + 0.5 * t295 + 0.5 * t296 + t297) - t326 * t349;
-    let t351 = u[2] - t323 - t0 * (t322 + p.g * p.o6z * p.m6 * t3 * t4)
-        - dq1
-            * (dq1 * (t178 - t174 - 0.5 * t175 - 0.5 * t176 - 0.5 * t177) + dq2 * t298
-                + dq4 * t299 + dq5 * t300 + dq6 * t301)
-        - dq2 * (t284 + 0.5 * t285 - 0.5 * t286 + dq1 * t298 - t302)
-        - dq3 * (t284 + 0.5 * t285 - t302)
-        - dq4 * (t284 + 0.5 * t285 - t302 + dq1 * t299 - t303 - t304)
-        - dq5 * (t288 + t289 + t290 + t291 + t293 + dq1 * t300)
-        - dq6 * (0.5 * t294 + 0.5 * t295 + 0.5 * t296 + t297 + dq1 * t301) - t327 * t349
-        - t333 * t350;
-    let t352 = u[3] - p.g * p.o6z * p.m6 * t229
-        - dq1
-            * (dq1 * (-0.5 * t184 - 0.5 * t185 - 0.5 * t186 - 0.5 * t187) + dq2 * t305
-                + dq3 * t306 + dq5 * t307 + dq6 * t308)
-        - dq2 * (t284 + 0.5 * t285 + t304 + dq1 * t305 + dq2 * (t85 - 0.5 * t260))
-        - dq3 * (t284 + 0.5 * t285 + t303 + t304 + dq1 * t306)
-        - dq4 * (t284 + 0.5 * t285)
-        - dq5 * (t288 + t289 + t290 + t291 + t293 + dq1 * t307)
-        - dq6 * (0.5 * t294 + 0.5 * t295 + 0.5 * t296 + t297 + dq1 * t308) - t328 * t349
-        - t334 * t350 - t339 * t351;
-    let t353 = u[4]
-        - dq1
-            * (dq1 * (-0.5 * t192 - 0.5 * t193 - 0.5 * t194) + dq2 * t309 + dq3 * t310
-                + dq4 * t311 + dq6 * t312)
-        - dq2 * (dq1 * t309 - t288 - t289 - t290 + t314)
-        - dq3 * (t314 - t288 - t289 - t290 + dq1 * t310)
-        - dq4 * (t314 - t288 - t289 - t290 + dq1 * t311) - dq5 * dq6 * t315
-        - dq6 * (dq1 * t312 + dq2 * t313 + dq3 * t313 + dq4 * t313 + dq5 * t315)
-        - t329 * t349 - t335 * t350 - t340 * t351 - t344 * t352;
-    let t354 = (1.0
-        / (p.i6yy - t324 * t330 * t330 - t331 * t336 * t336 - t337 * t341 * t341
-            - t342 * t345 * t345 - t346 * t348 * t348))
-        * (u[5]
-            - dq1
-                * (dq1 * (t196 - t195 - 0.5 * t207 - 0.5 * t208 - 0.5 * t209)
-                    + dq2 * t316 + dq3 * t317 + dq4 * t318 + dq5 * t319)
-            - dq2 * (dq1 * t316 - 0.5 * t294 - 0.5 * t295 - 0.5 * t296 + t321)
-            - dq3 * (t321 - 0.5 * t294 - 0.5 * t295 - 0.5 * t296 + dq1 * t317)
-            - dq4 * (t321 - 0.5 * t294 - 0.5 * t295 - 0.5 * t296 + dq1 * t318)
-            - dq5
-                * (dq1 * t319 + dq2 * t320 + dq3 * t320 + dq4 * t320
-                    + dq5 * (t196 - t195)) - t330 * t349 - t336 * t350 - t341 * t351
-            - t345 * t352 - t348 * t353);
-    let t355 = t347 * t353 - t348 * t354;
-    let t356 = t343 * t352 - t344 * t355 - t345 * t354;
-    let t357 = t338 * t351 - t339 * t356 - t340 * t355 - t341 * t354;
-    let t358 = t332 * t350 - t333 * t357 - t334 * t356 - t335 * t355 - t336 * t354;
+        * fma(
+            -t342 * t344,
+            t345,
+            fma(-t337 * t340, t341, fma(-t331 * t335, t336, -t324 * t329 * t330)),
+        );
+    let t12_f = fma(dq5, t267, fma(dq4, t266, fma(dq3, t265, dq2 * t264)));
+    let t13_f = fma(
+        dq4,
+        t270,
+        fma(dq3, t269, fma(dq2, fma(t0, t132, -t210), dq1 * t264)),
+    );
+    let t14_f = fma(dq4, t273, fma(dq3, t211 + t212, fma(dq2, t269, dq1 * t265)));
+    let t15_f = fma(
+        dq4,
+        fma(
+            p.o6z * p.m6,
+            fma(t0, fma(-t2 * t5, t22, t154), t233),
+            t7 * fma(t6, fma(t1, fma(t3 * t4, t68, -t140), t228), t231),
+        ),
+        fma(dq3, t273, fma(dq2, t270, dq1 * t266)),
+    );
+    let t16_f = fma(dq4, t276, fma(dq3, t274, fma(dq2, t271, dq1 * t267)));
+    let t17_f = fma(dq4, t277, fma(dq3, t275, fma(dq2, t272, dq1 * t268)));
+    let t18_f = fma(
+        -dq3,
+        fma(dq6, t275, fma(dq5, t274, t14_f)),
+        fma(
+            -dq2,
+            fma(dq6, t272, fma(dq5, t271, t13_f)),
+            fma(-dq1, fma(dq6, t268, t12_f), u[0]),
+        ),
+    );
+    let t349 = fma(
+        -dq6,
+        fma(dq5, t278, t17_f),
+        fma(
+            -dq5,
+            fma(
+                dq6,
+                t278,
+                fma(
+                    dq5 * t9,
+                    fma(
+                        p.i6zz,
+                        fma(t1, t250 - t249, t0 * (-t247 - t248)),
+                        p.i6xx * fma(t1, t249 - t250, t0 * (t247 + t248)),
+                    ),
+                    t16_f,
+                ),
+            ),
+            fma(-dq4, fma(dq6, t277, fma(dq5, t276, t15_f)), t18_f),
+        ),
+    );
+    let t19_f = fma(
+        dq5,
+        t281,
+        fma(dq4, t280, fma(dq3, t279, dq1 * fma(-0.5, t173, -0.5 * t172))),
+    );
+    let t20_f = fma(0.5, t286, fma(dq1, t279, fma(0.5, t285, t284)));
+    let t21_f = fma(dq2, t283, fma(dq1, t280, fma(0.5, t285, t284)));
+    let t22_f = fma(
+        -dq2,
+        fma(0.5, t285, fma(dq4, t283, 0.5 * dq3 * p.o3z * t259) + t284),
+        fma(
+            -dq1,
+            fma(dq6, t282, t19_f),
+            fma(-t0, fma(p.g, fma(-p.m2, p.c2z, t98 + t169), t322), u[1]) - t323,
+        ),
+    );
+    let t23_f = fma(
+        -dq5,
+        fma(dq1, t281, t288) + t289 + t290 + t291 + t293,
+        fma(
+            -dq4,
+            fma(dq4 * p.o6z * p.m6, fma(-p.o4z, t4, p.o3z * t16), fma(dq3, t287, t21_f)),
+            fma(
+                -dq3,
+                fma(
+                    dq4,
+                    t287,
+                    fma(
+                        dq3,
+                        fma(
+                            -p.o3z * p.o4z * t3,
+                            t89,
+                            p.o3z * fma(-p.m3 * p.c3z, t3, p.o6z * p.m6 * t16),
+                        ),
+                        t20_f,
+                    ),
+                ),
+                t22_f,
+            ),
+        ),
+    );
+    let t350 = fma(
+        -t326,
+        t349,
+        fma(
+            -dq6,
+            fma(0.5, t296, fma(0.5, t295, fma(0.5, t294, dq1 * t282))) + t297,
+            t23_f,
+        ),
+    );
+    let t24_f = fma(
+        dq5,
+        t300,
+        fma(
+            dq4,
+            t299,
+            fma(
+                dq2,
+                t298,
+                dq1 * fma(-0.5, t177, fma(-0.5, t176, fma(-0.5, t175, t178 - t174))),
+            ),
+        ),
+    );
+    let t25_f = fma(
+        -dq2,
+        fma(dq1, t298, fma(-0.5, t286, fma(0.5, t285, t284))) - t302,
+        fma(
+            -dq1,
+            fma(dq6, t301, t24_f),
+            fma(-t0, fma(p.g * p.o6z * p.m6 * t3, t4, t322), u[2] - t323),
+        ),
+    );
+    let t26_f = fma(
+        -dq5,
+        fma(dq1, t300, t288 + t289 + t290 + t291 + t293),
+        fma(
+            -dq4,
+            fma(dq1, t299, fma(0.5, t285, t284) - t302) - t303 - t304,
+            fma(-dq3, fma(0.5, t285, t284) - t302, t25_f),
+        ),
+    );
+    let t351 = fma(
+        -t333,
+        t350,
+        fma(
+            -t327,
+            t349,
+            fma(
+                -dq6,
+                fma(dq1, t301, fma(0.5, t296, fma(0.5, t295, 0.5 * t294)) + t297),
+                t26_f,
+            ),
+        ),
+    );
+    let t27_f = fma(
+        dq5,
+        t307,
+        fma(
+            dq3,
+            t306,
+            fma(
+                dq2,
+                t305,
+                dq1 * fma(-0.5, t187, fma(-0.5, t186, fma(-0.5, t185, -0.5 * t184))),
+            ),
+        ),
+    );
+    let t28_f = fma(
+        -dq2,
+        fma(dq2, fma(-0.5, t260, t85), fma(dq1, t305, fma(0.5, t285, t284) + t304)),
+        fma(-dq1, fma(dq6, t308, t27_f), fma(-p.g * p.o6z * p.m6, t229, u[3])),
+    );
+    let t29_f = fma(
+        -dq5,
+        fma(dq1, t307, t288 + t289 + t290 + t291 + t293),
+        fma(
+            -dq4,
+            fma(0.5, t285, t284),
+            fma(-dq3, fma(dq1, t306, fma(0.5, t285, t284) + t303 + t304), t28_f),
+        ),
+    );
+    let t30_f = fma(
+        -t334,
+        t350,
+        fma(
+            -t328,
+            t349,
+            fma(
+                -dq6,
+                fma(dq1, t308, fma(0.5, t296, fma(0.5, t295, 0.5 * t294)) + t297),
+                t29_f,
+            ),
+        ),
+    );
+    let t352 = fma(-t339, t351, t30_f);
+    let t31_f = fma(
+        dq4,
+        t311,
+        fma(
+            dq3,
+            t310,
+            fma(dq2, t309, dq1 * fma(-0.5, t194, fma(-0.5, t193, -0.5 * t192))),
+        ),
+    );
+    let t32_f = fma(dq4, t313, fma(dq3, t313, fma(dq2, t313, dq1 * t312)));
+    let t33_f = fma(
+        -dq3,
+        fma(dq1, t310, t314 - t288 - t289 - t290),
+        fma(
+            -dq2,
+            fma(dq1, t309, -t288) - t289 - t290 + t314,
+            fma(-dq1, fma(dq6, t312, t31_f), u[4]),
+        ),
+    );
+    let t34_f = fma(
+        -dq6,
+        fma(dq5, t315, t32_f),
+        fma(
+            -dq5 * dq6,
+            t315,
+            fma(-dq4, fma(dq1, t311, t314 - t288 - t289 - t290), t33_f),
+        ),
+    );
+    let t35_f = fma(-t340, t351, fma(-t335, t350, fma(-t329, t349, t34_f)));
+    let t353 = fma(-t344, t352, t35_f);
+    let t36_f = fma(
+        -t337 * t341,
+        t341,
+        fma(-t331 * t336, t336, fma(-t324 * t330, t330, p.i6yy)),
+    );
+    let t37_f = fma(
+        dq4,
+        t318,
+        fma(
+            dq3,
+            t317,
+            fma(
+                dq2,
+                t316,
+                dq1 * fma(-0.5, t209, fma(-0.5, t208, fma(-0.5, t207, t196 - t195))),
+            ),
+        ),
+    );
+    let t38_f = fma(-0.5, t296, fma(-0.5, t295, fma(-0.5, t294, t321)));
+    let t39_f = fma(-0.5, t296, fma(-0.5, t295, fma(-0.5, t294, t321)));
+    let t40_f = fma(dq4, t320, fma(dq3, t320, fma(dq2, t320, dq1 * t319)));
+    let t41_f = fma(
+        -dq3,
+        fma(dq1, t317, t38_f),
+        fma(
+            -dq2,
+            fma(-0.5, t296, fma(-0.5, t295, fma(-0.5, t294, dq1 * t316))) + t321,
+            fma(-dq1, fma(dq5, t319, t37_f), u[5]),
+        ),
+    );
+    let t42_f = fma(
+        -t330,
+        t349,
+        fma(-dq5, fma(dq5, t196 - t195, t40_f), fma(-dq4, fma(dq1, t318, t39_f), t41_f)),
+    );
+    let t43_f = fma(-t345, t352, fma(-t341, t351, fma(-t336, t350, t42_f)));
+    let t354 = (1.0 / fma(-t346 * t348, t348, fma(-t342 * t345, t345, t36_f)))
+        * fma(-t348, t353, t43_f);
+    let t355 = fma(-t348, t354, t347 * t353);
+    let t356 = fma(-t345, t354, fma(-t344, t355, t343 * t352));
+    let t357 = fma(-t341, t354, fma(-t340, t355, fma(-t339, t356, t338 * t351)));
+    let t44_f = fma(-t335, t355, fma(-t334, t356, fma(-t333, t357, t332 * t350)));
+    let t358 = fma(-t336, t354, t44_f);
+    let t45_f = fma(-t328, t356, fma(-t327, t357, fma(-t326, t358, t325 * t349)));
     [
         dq1,
         dq2,
@@ -2648,8 +4261,7 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         dq4,
         dq5,
         dq6,
-        t325 * t349 - t326 * t358 - t327 * t357 - t328 * t356 - t329 * t355
-            - t330 * t354,
+        fma(-t330, t354, fma(-t329, t355, t45_f)),
         t358,
         t357,
         t356,
@@ -2800,45 +4412,45 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t47 = t9 * t9;
     let t48 = p.i6zz * t9 * t9;
     let t49 = 1.0 - t47;
-    let t50 = p.i5xx - p.i5yy - p.i6yy + t48 + p.i6xx * t49;
+    let t50 = fma(p.i6xx, t49, p.i5xx - p.i5yy - p.i6yy + t48);
     let t51 = t7 * t7 * t50;
-    let t52 = 2.0 * t47 - 1.0;
+    let t52 = fma(2.0, t47, -1.0);
     let t53 = p.i6xx * t52;
-    let t54 = 1.0 - 2.0 * t47;
+    let t54 = fma(-2.0, t47, 1.0);
     let t55 = p.i6zz * t54;
     let t56 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t46 + t51 + t53 + t55;
     let t57 = t5 * t56;
     let t58 = p.i6zz - p.i6xx;
     let t59 = t4 * t6 * t8 * t9 * t58;
     let t60 = p.o4z * p.o6z * p.m6;
-    let t61 = t57 + 2.0 * t59 + t60;
+    let t61 = fma(2.0, t59, t57) + t60;
     let t62 = t4 * t56;
     let t63 = p.i6xx - p.i6zz;
     let t64 = t5 * t6 * t8 * t9 * t63;
-    let t65 = t62 + 2.0 * t64;
+    let t65 = fma(2.0, t64, t62);
     let t66 = t3 * t65;
-    let t67 = 2.0 * t2 * t61 + 2.0 * t66 + p.o3z * p.o6z * p.m6;
-    let t68 = p.i5yy - p.i5xx + p.i6yy - t48 + p.i6xx * (t47 - 1.0);
+    let t67 = fma(p.o3z * p.o6z, p.m6, fma(2.0, t66, 2.0 * t2 * t61));
+    let t68 = fma(p.i6xx, t47 - 1.0, p.i5yy - p.i5xx + p.i6yy - t48);
     let t69 = t7 * t7 * t68;
     let t70 = p.i6xx * t54;
     let t71 = p.i6zz * t52;
     let t72 = p.i4xx - p.i4zz + p.i5xx - p.i5zz + t46 + t69 + t70 + t71;
     let t73 = t5 * t72;
     let t74 = t4 * t6 * t8 * t9 * t63;
-    let t75 = t73 - t60 + 2.0 * t74;
+    let t75 = fma(2.0, t74, t73 - t60);
     let t76 = t2 * t65;
-    let t77 = t3 * t75 + t76;
-    let t78 = t0 * t67 + 2.0 * t1 * t77;
+    let t77 = fma(t3, t75, t76);
+    let t78 = fma(2.0 * t1, t77, t0 * t67);
     let t79 = -p.m4 - p.m5 - p.m6;
     let t80 = p.o4z * p.o4z * t79;
     let t81 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t42 + t46 + t69 + t70
         + t71 + t80;
     let t82 = p.m3 * p.c3z;
-    let t83 = p.o4z * t79 - t82;
+    let t83 = fma(p.o4z, t79, -t82);
     let t84 = p.o4z * p.o6z * p.m6 * t4;
-    let t85 = t6 * t8 * t9 * t58 + t84;
+    let t85 = fma(t6 * t8 * t9, t58, t84);
     let t86 = t3 * t85;
-    let t87 = t2 * t81 + p.o3z * t83 + 2.0 * t86;
+    let t87 = fma(2.0, t86, fma(p.o3z, t83, t2 * t81));
     let t88 = p.m4 + p.m5 + p.m6;
     let t89 = p.o4z * t88;
     let t90 = p.o4z * p.o4z * t88;
@@ -2846,26 +4458,37 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         + t55 + t90;
     let t92 = t2 * t85;
     let t93 = p.o3z * p.o6z * p.m6 * t4;
-    let t94 = t3 * t91 + 2.0 * t92 + t93;
-    let t95 = t5 * t78 + t0 * t87 + t1 * t94;
-    let t96 = t57 + 2.0 * t59 + p.o6z * p.m6 * (p.o4z + t41);
-    let t97 = p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t40
-        - t42 + t46 + t69 + t70 + t71 + t80 + 2.0 * t5 * t96
-        + p.o3z * (p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6) + 2.0 * t2 * t83);
+    let t94 = fma(2.0, t92, t3 * t91) + t93;
+    let t95 = fma(t1, t94, fma(t0, t87, t5 * t78));
+    let t96 = fma(p.o6z * p.m6, p.o4z + t41, fma(2.0, t59, t57));
+    let t97 = fma(
+        p.o3z,
+        fma(2.0 * t2, t83, p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6)),
+        fma(
+            2.0 * t5,
+            t96,
+            p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t40
+                - t42 + t46 + t69 + t70 + t71 + t80,
+        ),
+    );
     let t98 = p.o6z * p.m6 * (-p.o4z - t41);
     let t99 = t73 + t98;
     let t100 = t5 * t5;
-    let t101 = p.i6xx * (1.0 - 2.0 * t100) + p.i6zz * (2.0 * t100 - 1.0);
-    let t102 = t4 * t99 + t6 * t8 * t9 * t101;
-    let t103 = 2.0 * t3 * t95 + t1 * t97 + 2.0 * t0 * t102;
-    let t104 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t42 + t46 + t69
-        + t70 + t71 + t80 + 2.0 * t5 * t61;
+    let t101 = fma(p.i6zz, fma(2.0, t100, -1.0), p.i6xx * fma(-2.0, t100, 1.0));
+    let t102 = fma(t6 * t8 * t9, t101, t4 * t99);
+    let t103 = fma(2.0 * t0, t102, fma(t1, t97, 2.0 * t3 * t95));
+    let t104 = fma(
+        2.0 * t5,
+        t61,
+        p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t42 + t46 + t69 + t70 + t71
+            + t80,
+    );
     let t105 = t4 * t72;
     let t106 = t5 * t6 * t8 * t9 * t58;
-    let t107 = t105 + 2.0 * t106;
-    let t108 = t6 * t8 * t9 * t63 - t84 + t5 * t107;
-    let t109 = t3 * t104 - 2.0 * t93 + 2.0 * t2 * t108;
-    let t110 = t73 + 2.0 * t74 + 2.0 * t98;
+    let t107 = fma(2.0, t106, t105);
+    let t108 = fma(t5, t107, fma(t6 * t8 * t9, t63, -t84));
+    let t109 = fma(2.0 * t2, t108, fma(-2.0, t93, t3 * t104));
+    let t110 = fma(2.0, t98, fma(2.0, t74, t73));
     let t111 = p.m3 + p.m4 + p.m5 + p.m6;
     let t112 = p.o3y * t111;
     let t113 = p.m5 + p.m6;
@@ -2878,35 +4501,42 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t120 = t118 + t119;
     let t121 = -p.o2y - p.o3y - p.o5y;
     let t122 = p.o6z * p.m6 * t5 * t121;
-    let t123 = p.o4z * (t114 + p.o2y * t88 + p.o3y * t88) + t7 * t120 + t122
-        + p.m3 * p.c3z * (p.o2y + p.o3y);
+    let t123 = fma(
+        p.m3 * p.c3z,
+        p.o2y + p.o3y,
+        fma(t7, t120, p.o4z * fma(p.o3y, t88, fma(p.o2y, t88, t114))) + t122,
+    );
     let t124 = t2 * t123;
     let t125 = t4 * t8 * t9 * t58;
-    let t126 = t5 * t6 * t68 + t125;
+    let t126 = fma(t5 * t6, t68, t125);
     let t127 = p.o6z * p.m6 * t4 * t121;
-    let t128 = t7 * t126 + t127;
+    let t128 = fma(t7, t126, t127);
     let t129 = t3 * t128;
-    let t130 = t124 + t129 + p.o3z * (t112 + t114 + p.o2y * t111) + p.o2y * p.m2 * p.c2z;
+    let t130 = fma(
+        p.o2y * p.m2,
+        p.c2z,
+        fma(p.o3z, fma(p.o2y, t111, t112 + t114), t124 + t129),
+    );
     let t131 = t3 * t123;
     let t132 = t5 * t6 * t50;
-    let t133 = t132 + t4 * t8 * t9 * t63;
-    let t134 = t7 * t133 + p.o6z * p.m6 * t4 * t22;
-    let t135 = t131 + t2 * t134;
+    let t133 = fma(t4 * t8 * t9, t63, t132);
+    let t134 = fma(p.o6z * p.m6 * t4, t22, t7 * t133);
+    let t135 = fma(t2, t134, t131);
     let t136 = t0 * t135;
     let t137 = t124 + t129;
     let t138 = t2 * t5 * t50;
     let t139 = t3 * t4 * t50;
     let t140 = t138 + t139;
     let t141 = t2 * t4 * t50;
-    let t142 = t141 + t3 * t5 * t68;
-    let t143 = t0 * t140 + t1 * t142;
+    let t142 = fma(t3 * t5, t68, t141);
+    let t143 = fma(t1, t142, t0 * t140);
     let t144 = t10 + t11;
-    let t145 = t18 + t1 * t144;
+    let t145 = fma(t1, t144, t18);
     let t146 = p.i6zz * t145;
-    let t147 = p.i6xx * (t17 + t0 * t15) + t146;
-    let t148 = t6 * t143 + t8 * t9 * t147;
+    let t147 = fma(p.i6xx, fma(t0, t15, t17), t146);
+    let t148 = fma(t8 * t9, t147, t6 * t143);
     let t149 = t3 * t5 * t121;
-    let t150 = t2 * t4 * t22 + t149;
+    let t150 = fma(t2 * t4, t22, t149);
     let t151 = t2 * t5 * t121;
     let t152 = t3 * t4 * t121;
     let t153 = t151 + t152;
@@ -2919,147 +4549,273 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t160 = t157 + t159;
     let t161 = t2 * t158;
     let t162 = t38 + t161;
-    let t163 = p.i6xx * (t0 * t37 + t1 * t156) + p.i6zz * (t0 * t160 + t1 * t162);
+    let t163 = fma(p.i6zz, fma(t1, t162, t0 * t160), p.i6xx * fma(t1, t156, t0 * t37));
     let t164 = t20 + t21;
     let t165 = p.o6z * p.m6 * t5;
     let t166 = t82 + t89 - t165;
-    let t167 = p.o4z * (t89 - 2.0 * t165);
+    let t167 = p.o4z * fma(-2.0, t165, t89);
     let t168 = t7 * t8 * t9 * t58;
     let t169 = t0 * t103;
     let t170 = t1
-        * (2.0 * t3 * (t5 * (2.0 * t0 * t77 - t1 * t67) - t1 * t87 + t0 * t94) + t0 * t97
-            - 2.0 * t1 * t102);
+        * fma(
+            -2.0 * t1,
+            t102,
+            fma(
+                t0,
+                t97,
+                2.0 * t3
+                    * fma(t0, t94, fma(-t1, t87, t5 * fma(-t1, t67, 2.0 * t0 * t77))),
+            ),
+        );
     let t171 = p.o3z * p.o6z * p.m6 * t3 * t5;
     let t172 = t1
-        * (2.0 * t2 * t95
-            + 2.0 * t3
-                * (t5 * (t0 * (2.0 * t76 - 2.0 * t3 * t61) + 2.0 * t1 * (t2 * t75 - t66))
-                    + t0 * (2.0 * t92 - t3 * t81) + t1 * (t2 * t91 - 2.0 * t86))
-            + t1 * (-2.0 * t171 - 2.0 * p.o3z * t3 * t83)
-            + 2.0 * p.o3z * p.o6z * p.m6 * t0 * t3 * t4);
+        * fma(
+            2.0 * p.o3z * p.o6z * p.m6 * t0 * t3,
+            t4,
+            fma(
+                t1,
+                fma(-2.0 * p.o3z * t3, t83, -2.0 * t171),
+                fma(
+                    2.0 * t3,
+                    fma(
+                        t1,
+                        fma(-2.0, t86, t2 * t91),
+                        fma(
+                            t0,
+                            fma(-t3, t81, 2.0 * t92),
+                            t5
+                                * fma(
+                                    2.0 * t1,
+                                    fma(t2, t75, -t66),
+                                    t0 * fma(-2.0 * t3, t61, 2.0 * t76),
+                                ),
+                        ),
+                    ),
+                    2.0 * t2 * t95,
+                ),
+            ),
+        );
     let t173 = t2 * t109;
-    let t174 = t3 * (t2 * t104 - 2.0 * t3 * t108);
+    let t174 = t3 * fma(-2.0 * t3, t108, t2 * t104);
     let t175 = p.o3z * t3 * t116;
-    let t176 = t62 - 2.0 * t106;
-    let t177 = 2.0 * t74 - t57;
-    let t178 = t105 - 2.0 * t64;
+    let t176 = fma(-2.0, t106, t62);
+    let t177 = fma(2.0, t74, -t57);
+    let t178 = fma(-2.0, t64, t105);
     let t179 = p.o3z * p.o6z * p.m6 * t5;
     let t180 = t5 * t176;
     let t181 = t1
-        * (2.0 * t3
-            * (t4 * t78
-                + t5
-                    * (t0 * (2.0 * t2 * t176 + 2.0 * t3 * t177)
-                        + 2.0 * t1 * (t3 * t178 + t2 * t177))
-                - 2.0 * p.o4z * p.o6z * p.m6 * t0 * t3 * t5
-                + t1 * (-2.0 * p.o4z * p.o6z * p.m6 * t2 * t5 - t179))
-            + t1 * (2.0 * t4 * t96 + 2.0 * t180)
-            + 2.0 * t0
-                * (t4 * t4 * t72 - t5 * t99
-                    + t6 * t8 * t9 * (4.0 * p.i6zz * t4 * t5 - 4.0 * p.i6xx * t4 * t5)));
+        * fma(
+            2.0 * t0,
+            fma(
+                t6 * t8 * t9,
+                fma(-4.0 * p.i6xx * t4, t5, 4.0 * p.i6zz * t4 * t5),
+                fma(-t5, t99, t4 * t4 * t72),
+            ),
+            fma(
+                t1,
+                fma(2.0, t180, 2.0 * t4 * t96),
+                2.0 * t3
+                    * fma(
+                        t1,
+                        -2.0 * p.o4z * p.o6z * p.m6 * t2 * t5 - t179,
+                        fma(
+                            -2.0 * p.o4z * p.o6z * p.m6 * t0 * t3,
+                            t5,
+                            fma(
+                                t5,
+                                fma(
+                                    2.0 * t1,
+                                    fma(t2, t177, t3 * t178),
+                                    t0 * fma(2.0 * t3, t177, 2.0 * t2 * t176),
+                                ),
+                                t4 * t78,
+                            ),
+                        ),
+                    ),
+            ),
+        );
     let t182 = t3
-        * (2.0 * t179 + t3 * (2.0 * t180 + 2.0 * t4 * t61)
-            + 2.0 * t2
-                * (p.o4z * p.o6z * p.m6 * t5 + t4 * t107 + t5 * (2.0 * t59 - t73)));
+        * fma(
+            2.0 * t2,
+            fma(t5, fma(2.0, t59, -t73), fma(t4, t107, p.o4z * p.o6z * p.m6 * t5)),
+            fma(t3, fma(2.0 * t4, t61, 2.0 * t180), 2.0 * t179),
+        );
     let t183 = t4 * t110;
     let t184 = t5 * t178;
-    let t185 = 2.0 * t5 * t6 * t7 * t50 - 2.0 * t4 * t7 * t8 * t9 * t58;
-    let t186 = 2.0 * t4 * t6 * t7 * t50 - 2.0 * t5 * t7 * t8 * t9 * t63;
-    let t187 = 2.0 * t5 * t6 * t7 * t68 - 2.0 * t4 * t7 * t8 * t9 * t63;
-    let t188 = 2.0 * t6 * t7 * t68 + 2.0 * t5 * t185;
+    let t185 = fma(-2.0 * t4 * t7 * t8 * t9, t58, 2.0 * t5 * t6 * t7 * t50);
+    let t186 = fma(-2.0 * t5 * t7 * t8 * t9, t63, 2.0 * t4 * t6 * t7 * t50);
+    let t187 = fma(-2.0 * t4 * t7 * t8 * t9, t63, 2.0 * t5 * t6 * t7 * t68);
+    let t188 = fma(2.0 * t5, t185, 2.0 * t6 * t7 * t68);
     let t189 = t1
-        * (2.0 * t3
-            * (t5
-                * (t0 * (2.0 * t2 * t185 + 2.0 * t3 * t186)
-                    + 2.0 * t1 * (t3 * t187 + t2 * t186))
-                + t0 * (2.0 * t2 * t6 * t7 * t68 - 2.0 * t3 * t7 * t8 * t9 * t58)
-                + t1 * (2.0 * t3 * t6 * t7 * t50 - 2.0 * t2 * t7 * t8 * t9 * t58))
-            + t1 * t188
-            + 2.0 * t0 * (2.0 * t4 * t5 * t6 * t7 * t68 - t7 * t8 * t9 * t101));
+        * fma(
+            2.0 * t0,
+            fma(-t7 * t8 * t9, t101, 2.0 * t4 * t5 * t6 * t7 * t68),
+            fma(
+                t1,
+                t188,
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(-2.0 * t2 * t7 * t8 * t9, t58, 2.0 * t3 * t6 * t7 * t50),
+                        fma(
+                            t0,
+                            fma(-2.0 * t3 * t7 * t8 * t9, t58, 2.0 * t2 * t6 * t7 * t68),
+                            t5
+                                * fma(
+                                    2.0 * t1,
+                                    fma(t2, t186, t3 * t187),
+                                    t0 * fma(2.0 * t3, t186, 2.0 * t2 * t185),
+                                ),
+                        ),
+                    ),
+            ),
+        );
     let t190 = t3
-        * (t3 * t188
-            + 2.0 * t2
-                * (t5 * (2.0 * t4 * t6 * t7 * t68 - 2.0 * t5 * t7 * t8 * t9 * t58)
-                    - t7 * t8 * t9 * t63));
+        * fma(
+            2.0 * t2,
+            fma(
+                -t7 * t8 * t9,
+                t63,
+                t5 * fma(-2.0 * t5 * t7 * t8 * t9, t58, 2.0 * t4 * t6 * t7 * t68),
+            ),
+            t3 * t188,
+        );
     let t191 = t5 * t187;
     let t192 = p.i6xx * t8 * t9;
     let t193 = p.i6zz * t8 * t9;
-    let t194 = 2.0 * t193 - 2.0 * t192;
-    let t195 = 4.0 * t192 - 4.0 * t193 + t7 * t7 * t194;
-    let t196 = t5 * t195 - 2.0 * t4 * t6 * t9 * t9 * t58 + 2.0 * t4 * t6 * t8 * t8 * t58;
-    let t197 = t4 * t195 - 2.0 * t5 * t6 * t9 * t9 * t63 + 2.0 * t5 * t6 * t8 * t8 * t63;
-    let t198 = 2.0 * t192 - 2.0 * t193;
+    let t194 = fma(-2.0, t192, 2.0 * t193);
+    let t195 = fma(t7 * t7, t194, fma(-4.0, t193, 4.0 * t192));
+    let t196 = fma(
+        2.0 * t4 * t6 * t8 * t8,
+        t58,
+        fma(-2.0 * t4 * t6 * t9 * t9, t58, t5 * t195),
+    );
+    let t197 = fma(
+        2.0 * t5 * t6 * t8 * t8,
+        t63,
+        fma(-2.0 * t5 * t6 * t9 * t9, t63, t4 * t195),
+    );
+    let t198 = fma(-2.0, t193, 2.0 * t192);
     let t199 = t7 * t7 * t198;
-    let t200 = 4.0 * t193 - 4.0 * t192 + t199;
-    let t201 = t5 * t200 - 2.0 * t4 * t6 * t9 * t9 * t63 + 2.0 * t4 * t6 * t8 * t8 * t63;
-    let t202 = t6 * t8 * t8 * t58 - t6 * t9 * t9 * t58;
-    let t203 = 4.0 * t193 - 4.0 * t192 + t199 + 2.0 * t5 * t196;
+    let t200 = fma(-4.0, t192, 4.0 * t193) + t199;
+    let t201 = fma(
+        2.0 * t4 * t6 * t8 * t8,
+        t63,
+        fma(-2.0 * t4 * t6 * t9 * t9, t63, t5 * t200),
+    );
+    let t202 = fma(-t6 * t9 * t9, t58, t6 * t8 * t8 * t58);
+    let t203 = fma(2.0 * t5, t196, fma(-4.0, t192, 4.0 * t193) + t199);
     let t204 = t1
-        * (2.0 * t3
-            * (t5
-                * (t0 * (2.0 * t2 * t196 + 2.0 * t3 * t197)
-                    + 2.0 * t1 * (t3 * t201 + t2 * t197))
-                + t0 * (t2 * t200 + 2.0 * t3 * t202)
-                + t1 * (t3 * t195 + 2.0 * t2 * t202)) + t1 * t203
-            + 2.0 * t0 * (t4 * t5 * t200 - t6 * t9 * t9 * t101 + t6 * t8 * t8 * t101));
+        * fma(
+            2.0 * t0,
+            fma(t6 * t8 * t8, t101, fma(-t6 * t9 * t9, t101, t4 * t5 * t200)),
+            fma(
+                t1,
+                t203,
+                2.0 * t3
+                    * fma(
+                        t1,
+                        fma(2.0 * t2, t202, t3 * t195),
+                        fma(
+                            t0,
+                            fma(2.0 * t3, t202, t2 * t200),
+                            t5
+                                * fma(
+                                    2.0 * t1,
+                                    fma(t2, t197, t3 * t201),
+                                    t0 * fma(2.0 * t3, t197, 2.0 * t2 * t196),
+                                ),
+                        ),
+                    ),
+            ),
+        );
     let t205 = t3
-        * (t3 * t203
-            + 2.0 * t2
-                * (t6 * t8 * t8 * t63 - t6 * t9 * t9 * t63
-                    + t5
-                        * (t4 * t200 - 2.0 * t5 * t6 * t9 * t9 * t58
-                            + 2.0 * t5 * t6 * t8 * t8 * t58)));
+        * fma(
+            2.0 * t2,
+            fma(
+                t5,
+                fma(
+                    2.0 * t5 * t6 * t8 * t8,
+                    t58,
+                    fma(-2.0 * t5 * t6 * t9 * t9, t58, t4 * t200),
+                ),
+                fma(-t6 * t9 * t9, t63, t6 * t8 * t8 * t63),
+            ),
+            t3 * t203,
+        );
     let t206 = t5 * t201;
     let t207 = t1 * t135;
-    let t208 = t1 * (t2 * t128 - t131);
-    let t209 = t0 * (t124 - t3 * t134);
-    let t210 = t127 + t7 * (t125 - t132);
-    let t211 = t1 * (t2 * t210 + t3 * (t7 * (t4 * t6 * t68 - t119) - t122));
+    let t208 = t1 * fma(t2, t128, -t131);
+    let t209 = t0 * fma(-t3, t134, t124);
+    let t210 = fma(t7, t125 - t132, t127);
+    let t211 = t1 * fma(t3, fma(t7, fma(t4 * t6, t68, -t119), -t122), t2 * t210);
     let t212 = t0
-        * (t3 * t210
-            + t2 * (t7 * (t118 - t5 * t8 * t9 * t63) - p.o6z * p.m6 * t5 * t22));
-    let t213 = t6 * t120 - t4 * t7 * t7 * t50;
-    let t214 = t1 * (t2 * t213 + t3 * (t6 * t126 - t5 * t7 * t7 * t68));
-    let t215 = t0 * (t3 * t213 + t2 * (t6 * t133 - t5 * t7 * t7 * t50));
-    let t216 = t4 * t6 * t194 - t5 * t9 * t9 * t58 + t5 * t8 * t8 * t58;
+        * fma(
+            t2,
+            fma(-p.o6z * p.m6 * t5, t22, t7 * fma(-t5 * t8 * t9, t63, t118)),
+            t3 * t210,
+        );
+    let t213 = fma(-t4 * t7 * t7, t50, t6 * t120);
+    let t214 = t1 * fma(t3, fma(-t5 * t7 * t7, t68, t6 * t126), t2 * t213);
+    let t215 = t0 * fma(t2, fma(-t5 * t7 * t7, t50, t6 * t133), t3 * t213);
+    let t216 = fma(t5 * t8 * t8, t58, fma(-t5 * t9 * t9, t58, t4 * t6 * t194));
     let t217 = t1
-        * (t2 * t7 * t216
-            + t3 * t7 * (t5 * t6 * t198 - t4 * t9 * t9 * t58 + t4 * t8 * t8 * t58));
+        * fma(
+            t3 * t7,
+            fma(t4 * t8 * t8, t58, fma(-t4 * t9 * t9, t58, t5 * t6 * t198)),
+            t2 * t7 * t216,
+        );
     let t218 = t0
-        * (t3 * t7 * t216
-            + t2 * t7 * (t5 * t6 * t194 - t4 * t9 * t9 * t63 + t4 * t8 * t8 * t63));
+        * fma(
+            t2 * t7,
+            fma(t4 * t8 * t8, t63, fma(-t4 * t9 * t9, t63, t5 * t6 * t194)),
+            t3 * t7 * t216,
+        );
     let t219 = t0 * t137;
     let t220 = t0 * t144;
     let t221 = t220 - t21;
     let t222 = p.i6zz * t221;
     let t223 = t7
-        * (t6 * (t0 * t142 - t1 * t140) + t8 * t9 * (p.i6xx * (t20 - t19) + t222));
-    let t224 = p.o6z * p.m6 * (t0 * t153 - t1 * t150);
-    let t225 = t0 * (t141 - t3 * t5 * t50);
+        * fma(t8 * t9, fma(p.i6xx, t20 - t19, t222), t6 * fma(-t1, t140, t0 * t142));
+    let t224 = p.o6z * p.m6 * fma(-t1, t150, t0 * t153);
+    let t225 = t0 * fma(-t3 * t5, t50, t141);
     let t226 = t19 + t220;
     let t227 = p.i6zz * t226;
-    let t228 = t8 * t9 * (p.i6xx * t164 + t227);
-    let t229 = t7 * (t6 * (t225 + t1 * (t2 * t5 * t68 - t139)) + t228);
-    let t230 = t1 * (t2 * t4 * t121 - t149);
-    let t231 = p.o6z * p.m6 * (t0 * (t151 - t3 * t4 * t22) + t230);
+    let t228 = t8 * t9 * fma(p.i6xx, t164, t227);
+    let t229 = t7 * fma(t6, fma(t1, fma(t2 * t5, t68, -t139), t225), t228);
+    let t230 = t1 * fma(t2 * t4, t121, -t149);
+    let t231 = p.o6z * p.m6 * fma(t0, fma(-t3 * t4, t22, t151), t230);
     let t232 = t6 * t148;
     let t233 = t7 * t7 * t143;
     let t234 = t7
-        * (t6
-            * (t0 * (t2 * t5 * t194 + t3 * t4 * t194)
-                + t1 * (t2 * t4 * t194 + t3 * t5 * t198)) - t9 * t9 * t147
-            + t8 * t8 * t147);
+        * fma(
+            t8 * t8,
+            t147,
+            fma(
+                -t9 * t9,
+                t147,
+                t6
+                    * fma(
+                        t1,
+                        fma(t3 * t5, t198, t2 * t4 * t194),
+                        t0 * fma(t3 * t4, t194, t2 * t5 * t194),
+                    ),
+            ),
+        );
     let t235 = t1 * t37;
     let t236 = t0 * t156;
     let t237 = t1 * t160;
     let t238 = t0 * t162;
-    let t239 = t9 * (p.i6xx * (t236 - t235) + p.i6zz * (t238 - t237));
+    let t239 = t9 * fma(p.i6zz, t238 - t237, p.i6xx * (t236 - t235));
     let t240 = p.i5zz * t221;
     let t241 = t9
-        * (p.i6xx * (t0 * (t39 - t38) + t1 * (t157 - t36))
-            + p.i6zz * (t0 * (t161 - t155) + t1 * (t35 - t159)));
+        * fma(
+            p.i6zz,
+            fma(t1, t35 - t159, t0 * (t161 - t155)),
+            p.i6xx * fma(t1, t157 - t36, t0 * (t39 - t38)),
+        );
     let t242 = p.i5zz * t226;
-    let t243 = t9 * (p.i6xx * (t236 + t237) + p.i6zz * (t235 + t238));
+    let t243 = t9 * fma(p.i6zz, t235 + t238, p.i6xx * (t236 + t237));
     let t244 = t2 * t5 * t7 * t8;
     let t245 = t3 * t4 * t7 * t8;
     let t246 = t2 * t4 * t7 * t8;
@@ -3068,583 +4824,1197 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t249 = t26 - t27;
     let t250 = t32 + t33;
     let t251 = t9
-        * (p.i6xx * (t0 * (t2 * t249 + t3 * t250) + t1 * (t3 * t28 + t2 * t250))
-            + p.i6zz * (t0 * (t2 * t28 + t3 * t34) + t1 * (t2 * t34 + t3 * t249)));
+        * fma(
+            p.i6zz,
+            fma(t1, fma(t3, t249, t2 * t34), t0 * fma(t3, t34, t2 * t28)),
+            p.i6xx * fma(t1, fma(t2, t250, t3 * t28), t0 * fma(t3, t250, t2 * t249)),
+        );
     let t252 = p.i6yy * t7 * (t18 - t17);
     let t253 = p.i6yy * t7 * t145;
     let t254 = p.i6yy * t6 * t164;
     let t255 = p.o6z * p.m6 * t2 * t4;
-    let t256 = -2.0 * t3 * t166 - 2.0 * t255;
-    let t257 = p.o3z * (2.0 * p.o6z * p.m6 * t3 * t5 - 2.0 * t255);
+    let t256 = fma(-2.0, t255, -2.0 * t3 * t166);
+    let t257 = p.o3z * fma(-2.0, t255, 2.0 * p.o6z * p.m6 * t3 * t5);
     let t258 = t7 * t9 * t9 * t58;
     let t259 = t7 * t8 * t8 * t58;
     let t260 = p.i6yy * t7;
-    let t261 = 0.5 * t169 + 0.5 * t170;
-    let t262 = t171 + 0.5 * t172 + 0.5 * t173 + 0.5 * t174 - t175;
-    let t263 = 0.5 * t181 + 0.5 * t182 + 0.5 * t183 + 0.5 * t184;
-    let t264 = 0.5 * t189 + 0.5 * t190 + 0.5 * t191;
-    let t265 = t192 - t193 + 0.5 * t204 + 0.5 * t205 + 0.5 * t206;
-    let t266 = dq2 * t261 + dq3 * t262 + dq4 * t263 + dq5 * t264 + dq6 * t265;
-    let t267 = 0.5 * t208 - 0.5 * t207 + 0.5 * t209 + 0.5 * t219;
-    let t268 = 0.5 * t211 + 0.5 * t212 + 0.5 * t223 + 0.5 * t224;
-    let t269 = 0.5 * t214 + 0.5 * t215 + 0.5 * t222 + 0.5 * t239 + 0.5 * t240;
-    let t270 = 0.5 * t217 + 0.5 * t218 + 0.5 * t252;
-    let t271 = dq1 * t261 + dq2 * (t0 * t130 - t207) + dq3 * t267 + dq4 * t268
-        + dq5 * t269 + dq6 * t270;
-    let t272 = 0.5 * t211 + 0.5 * t212 + 0.5 * t229 + 0.5 * t231;
-    let t273 = 0.5 * t214 + 0.5 * t215 + 0.5 * t227 + 0.5 * t241 + 0.5 * t242;
-    let t274 = 0.5 * t217 + 0.5 * t218 + 0.5 * t253;
-    let t275 = dq1 * t262 + dq2 * t267 + dq3 * (t208 + t209) + dq4 * t272 + dq5 * t273
-        + dq6 * t274;
-    let t276 = 0.5 * t227 + 0.5 * t232 - 0.5 * t233 + 0.5 * t242 + 0.5 * t243;
-    let t277 = 0.5 * t234 + 0.5 * t253;
-    let t278 = dq1 * t263 + dq2 * t268 + dq3 * t272
-        + dq4
-            * (t7 * (t228 + t6 * (t225 + t1 * (t3 * t4 * t68 - t138)))
-                + p.o6z * p.m6 * (t230 + t0 * (t152 - t2 * t5 * t22))) + dq5 * t276
-        + dq6 * t277;
-    let t279 = 0.5 * t248 + 0.5 * t251 + 0.5 * t254;
-    let t280 = dq1 * t264 + dq2 * t269 + dq3 * t273 + dq4 * t276
-        + dq5 * t9
-            * (p.i6xx * (t0 * (t244 + t245) + t1 * (t246 - t247))
-                + p.i6zz * (t0 * (-t244 - t245) + t1 * (t247 - t246))) + dq6 * t279;
-    let t281 = dq1 * t265 + dq2 * t270 + dq3 * t274 + dq4 * t277 + dq5 * t279;
-    let t282 = 0.5 * t207 + 0.5 * t208 + 0.5 * t209 - 0.5 * t219;
-    let t283 = 0.5 * t211 + 0.5 * t212 - 0.5 * t223 - 0.5 * t224;
-    let t284 = 0.5 * t214 + 0.5 * t215 - 0.5 * t222 - 0.5 * t239 - 0.5 * t240;
-    let t285 = 0.5 * t217 + 0.5 * t218 - 0.5 * t252;
-    let t286 = dq1 * (-0.5 * t169 - 0.5 * t170) + dq3 * t282 + dq4 * t283 + dq5 * t284
-        + dq6 * t285;
-    let t287 = 0.5 * t257 - t84;
+    let t261 = fma(0.5, t170, 0.5 * t169);
+    let t262 = fma(0.5, t174, fma(0.5, t173, fma(0.5, t172, t171))) - t175;
+    let t263 = fma(0.5, t184, fma(0.5, t183, fma(0.5, t182, 0.5 * t181)));
+    let t264 = fma(0.5, t191, fma(0.5, t190, 0.5 * t189));
+    let t265 = fma(0.5, t206, fma(0.5, t205, fma(0.5, t204, t192 - t193)));
+    let t0_f = fma(dq5, t264, fma(dq4, t263, fma(dq3, t262, dq2 * t261)));
+    let t266 = fma(dq6, t265, t0_f);
+    let t267 = fma(0.5, t219, fma(0.5, t209, fma(-0.5, t207, 0.5 * t208)));
+    let t268 = fma(0.5, t224, fma(0.5, t223, fma(0.5, t212, 0.5 * t211)));
+    let t1_f = fma(0.5, t239, fma(0.5, t222, fma(0.5, t215, 0.5 * t214)));
+    let t269 = fma(0.5, t240, t1_f);
+    let t270 = fma(0.5, t252, fma(0.5, t218, 0.5 * t217));
+    let t2_f = fma(
+        dq4,
+        t268,
+        fma(dq3, t267, fma(dq2, fma(t0, t130, -t207), dq1 * t261)),
+    );
+    let t271 = fma(dq6, t270, fma(dq5, t269, t2_f));
+    let t272 = fma(0.5, t231, fma(0.5, t229, fma(0.5, t212, 0.5 * t211)));
+    let t3_f = fma(0.5, t241, fma(0.5, t227, fma(0.5, t215, 0.5 * t214)));
+    let t273 = fma(0.5, t242, t3_f);
+    let t274 = fma(0.5, t253, fma(0.5, t218, 0.5 * t217));
+    let t4_f = fma(dq4, t272, fma(dq3, t208 + t209, fma(dq2, t267, dq1 * t262)));
+    let t275 = fma(dq6, t274, fma(dq5, t273, t4_f));
+    let t5_f = fma(0.5, t242, fma(-0.5, t233, fma(0.5, t232, 0.5 * t227)));
+    let t276 = fma(0.5, t243, t5_f);
+    let t277 = fma(0.5, t253, 0.5 * t234);
+    let t6_f = fma(
+        dq4,
+        fma(
+            p.o6z * p.m6,
+            fma(t0, fma(-t2 * t5, t22, t152), t230),
+            t7 * fma(t6, fma(t1, fma(t3 * t4, t68, -t138), t225), t228),
+        ),
+        fma(dq3, t272, fma(dq2, t268, dq1 * t263)),
+    );
+    let t278 = fma(dq6, t277, fma(dq5, t276, t6_f));
+    let t279 = fma(0.5, t254, fma(0.5, t251, 0.5 * t248));
+    let t7_f = fma(dq4, t276, fma(dq3, t273, fma(dq2, t269, dq1 * t264)));
+    let t280 = fma(
+        dq6,
+        t279,
+        fma(
+            dq5 * t9,
+            fma(
+                p.i6zz,
+                fma(t1, t247 - t246, t0 * (-t244 - t245)),
+                p.i6xx * fma(t1, t246 - t247, t0 * (t244 + t245)),
+            ),
+            t7_f,
+        ),
+    );
+    let t8_f = fma(dq4, t277, fma(dq3, t274, fma(dq2, t270, dq1 * t265)));
+    let t281 = fma(dq5, t279, t8_f);
+    let t282 = fma(-0.5, t219, fma(0.5, t209, fma(0.5, t208, 0.5 * t207)));
+    let t283 = fma(-0.5, t224, fma(-0.5, t223, fma(0.5, t212, 0.5 * t211)));
+    let t9_f = fma(-0.5, t239, fma(-0.5, t222, fma(0.5, t215, 0.5 * t214)));
+    let t284 = fma(-0.5, t240, t9_f);
+    let t285 = fma(-0.5, t252, fma(0.5, t218, 0.5 * t217));
+    let t10_f = fma(
+        dq5,
+        t284,
+        fma(dq4, t283, fma(dq3, t282, dq1 * fma(-0.5, t170, -0.5 * t169))),
+    );
+    let t286 = fma(dq6, t285, t10_f);
+    let t287 = fma(0.5, t257, -t84);
     let t288 = dq5 * t6 * t7 * t50;
     let t289 = dq6 * t7 * t7 * t194;
-    let t290 = 0.5 * dq3 * p.o3z * t256 + dq4 * t287 + t288 + 0.5 * t289;
+    let t290 = fma(0.5, t289, fma(dq4, t287, 0.5 * dq3 * p.o3z * t256) + t288);
     let t291 = dq2 * p.o3z * t256;
-    let t292 = p.o3z * p.o6z * p.m6 * t16 - t84;
-    let t293 = t288 + 0.5 * t289 + dq1 * t282 + 0.5 * t291
-        + dq3
-            * (p.o3z * (p.o6z * p.m6 * t16 - p.m3 * p.c3z * t3)
-                - p.o3z * p.o4z * t3 * t88) + dq4 * t292;
-    let t294 = t288 + 0.5 * t289 + dq1 * t283 + dq2 * t287 + dq3 * t292
-        + dq4 * p.o6z * p.m6 * (p.o3z * t16 - p.o4z * t4);
+    let t292 = fma(p.o3z * p.o6z * p.m6, t16, -t84);
+    let t11_f = fma(0.5, t291, fma(dq1, t282, fma(0.5, t289, t288)));
+    let t293 = fma(
+        dq4,
+        t292,
+        fma(
+            dq3,
+            fma(
+                -p.o3z * p.o4z * t3,
+                t88,
+                p.o3z * fma(-p.m3 * p.c3z, t3, p.o6z * p.m6 * t16),
+            ),
+            t11_f,
+        ),
+    );
+    let t12_f = fma(dq2, t287, fma(dq1, t283, fma(0.5, t289, t288)));
+    let t294 = fma(
+        dq4 * p.o6z * p.m6,
+        fma(-p.o4z, t4, p.o3z * t16),
+        fma(dq3, t292, t12_f),
+    );
     let t295 = dq2 * t6 * t7 * t50;
     let t296 = dq3 * t6 * t7 * t50;
     let t297 = dq4 * t6 * t7 * t50;
     let t298 = dq5 * t6 * t8 * t9 * t58;
-    let t299 = 0.5 * t259 - 0.5 * t258 - 0.5 * t260;
+    let t299 = fma(-0.5, t260, fma(-0.5, t258, 0.5 * t259));
     let t300 = dq6 * t299;
-    let t301 = dq1 * t284 + t295 + t296 + t297 + t298 + t300;
+    let t301 = fma(dq1, t284, t295) + t296 + t297 + t298 + t300;
     let t302 = dq2 * t7 * t7 * t194;
     let t303 = dq3 * t7 * t7 * t194;
     let t304 = dq4 * t7 * t7 * t194;
     let t305 = dq5 * t299;
-    let t306 = dq1 * t285 + 0.5 * t302 + 0.5 * t303 + 0.5 * t304 + t305;
-    let t307 = 0.5 * t219 - 0.5 * t207 - 0.5 * t208 - 0.5 * t209;
-    let t308 = 0.5 * t211 + 0.5 * t212 - 0.5 * t229 - 0.5 * t231;
-    let t309 = 0.5 * t214 + 0.5 * t215 - 0.5 * t227 - 0.5 * t241 - 0.5 * t242;
-    let t310 = 0.5 * t217 + 0.5 * t218 - 0.5 * t253;
-    let t311 = dq1 * (t175 - t171 - 0.5 * t172 - 0.5 * t173 - 0.5 * t174) + dq2 * t307
-        + dq4 * t308 + dq5 * t309 + dq6 * t310;
+    let t306 = fma(0.5, t304, fma(0.5, t303, fma(0.5, t302, dq1 * t285))) + t305;
+    let t307 = fma(-0.5, t209, fma(-0.5, t208, fma(-0.5, t207, 0.5 * t219)));
+    let t308 = fma(-0.5, t231, fma(-0.5, t229, fma(0.5, t212, 0.5 * t211)));
+    let t13_f = fma(-0.5, t241, fma(-0.5, t227, fma(0.5, t215, 0.5 * t214)));
+    let t309 = fma(-0.5, t242, t13_f);
+    let t310 = fma(-0.5, t253, fma(0.5, t218, 0.5 * t217));
+    let t14_f = fma(
+        dq5,
+        t309,
+        fma(
+            dq4,
+            t308,
+            fma(
+                dq2,
+                t307,
+                dq1 * fma(-0.5, t174, fma(-0.5, t173, fma(-0.5, t172, t175 - t171))),
+            ),
+        ),
+    );
+    let t311 = fma(dq6, t310, t14_f);
     let t312 = dq4 * p.o4z * p.o6z * p.m6 * t4;
-    let t313 = t288 + 0.5 * t289 - 0.5 * t291 + dq1 * t307 - t312;
-    let t314 = t288 + 0.5 * t289 - t312;
+    let t313 = fma(dq1, t307, fma(-0.5, t291, fma(0.5, t289, t288))) - t312;
+    let t314 = fma(0.5, t289, t288) - t312;
     let t315 = dq2 * p.o4z * p.o6z * p.m6 * t4;
     let t316 = dq3 * p.o4z * p.o6z * p.m6 * t4;
-    let t317 = t288 + 0.5 * t289 - t312 + dq1 * t308 - t315 - t316;
-    let t318 = t295 + t296 + t297 + t298 + t300 + dq1 * t309;
-    let t319 = 0.5 * t302 + 0.5 * t303 + 0.5 * t304 + t305 + dq1 * t310;
-    let t320 = 0.5 * t223 - 0.5 * t211 - 0.5 * t212 + 0.5 * t224;
-    let t321 = 0.5 * t229 - 0.5 * t211 - 0.5 * t212 + 0.5 * t231;
-    let t322 = 0.5 * t232 - 0.5 * t227 - 0.5 * t233 - 0.5 * t242 - 0.5 * t243;
-    let t323 = 0.5 * t234 - 0.5 * t253;
-    let t324 = dq1 * (-0.5 * t181 - 0.5 * t182 - 0.5 * t183 - 0.5 * t184) + dq2 * t320
-        + dq3 * t321 + dq5 * t322 + dq6 * t323;
-    let t325 = t288 + 0.5 * t289 + t316 + dq1 * t320 + dq2 * (t84 - 0.5 * t257);
-    let t326 = t288 + 0.5 * t289 + t315 + t316 + dq1 * t321;
-    let t327 = t288 + 0.5 * t289;
-    let t328 = t295 + t296 + t297 + t298 + t300 + dq1 * t322;
-    let t329 = 0.5 * t302 + 0.5 * t303 + 0.5 * t304 + t305 + dq1 * t323;
-    let t330 = 0.5 * t222 - 0.5 * t214 - 0.5 * t215 + 0.5 * t239 + 0.5 * t240;
-    let t331 = 0.5 * t227 - 0.5 * t214 - 0.5 * t215 + 0.5 * t241 + 0.5 * t242;
-    let t332 = 0.5 * t227 - 0.5 * t232 + 0.5 * t233 + 0.5 * t242 + 0.5 * t243;
-    let t333 = 0.5 * t248 + 0.5 * t251 - 0.5 * t254;
-    let t334 = dq1 * (-0.5 * t189 - 0.5 * t190 - 0.5 * t191) + dq2 * t330 + dq3 * t331
-        + dq4 * t332 + dq6 * t333;
-    let t335 = 0.5 * t259 - 0.5 * t258 + 0.5 * t260;
+    let t317 = fma(dq1, t308, fma(0.5, t289, t288) - t312) - t315 - t316;
+    let t318 = fma(dq1, t309, t295 + t296 + t297 + t298 + t300);
+    let t319 = fma(dq1, t310, fma(0.5, t304, fma(0.5, t303, 0.5 * t302)) + t305);
+    let t320 = fma(0.5, t224, fma(-0.5, t212, fma(-0.5, t211, 0.5 * t223)));
+    let t321 = fma(0.5, t231, fma(-0.5, t212, fma(-0.5, t211, 0.5 * t229)));
+    let t15_f = fma(-0.5, t242, fma(-0.5, t233, fma(-0.5, t227, 0.5 * t232)));
+    let t322 = fma(-0.5, t243, t15_f);
+    let t323 = fma(-0.5, t253, 0.5 * t234);
+    let t16_f = fma(
+        dq5,
+        t322,
+        fma(
+            dq3,
+            t321,
+            fma(
+                dq2,
+                t320,
+                dq1 * fma(-0.5, t184, fma(-0.5, t183, fma(-0.5, t182, -0.5 * t181))),
+            ),
+        ),
+    );
+    let t324 = fma(dq6, t323, t16_f);
+    let t325 = fma(
+        dq2,
+        fma(-0.5, t257, t84),
+        fma(dq1, t320, fma(0.5, t289, t288) + t316),
+    );
+    let t326 = fma(dq1, t321, fma(0.5, t289, t288) + t315 + t316);
+    let t327 = fma(0.5, t289, t288);
+    let t328 = fma(dq1, t322, t295 + t296 + t297 + t298 + t300);
+    let t329 = fma(dq1, t323, fma(0.5, t304, fma(0.5, t303, 0.5 * t302)) + t305);
+    let t17_f = fma(0.5, t239, fma(-0.5, t215, fma(-0.5, t214, 0.5 * t222)));
+    let t330 = fma(0.5, t240, t17_f);
+    let t18_f = fma(0.5, t241, fma(-0.5, t215, fma(-0.5, t214, 0.5 * t227)));
+    let t331 = fma(0.5, t242, t18_f);
+    let t19_f = fma(0.5, t242, fma(0.5, t233, fma(-0.5, t232, 0.5 * t227)));
+    let t332 = fma(0.5, t243, t19_f);
+    let t333 = fma(-0.5, t254, fma(0.5, t251, 0.5 * t248));
+    let t20_f = fma(
+        dq4,
+        t332,
+        fma(
+            dq3,
+            t331,
+            fma(dq2, t330, dq1 * fma(-0.5, t191, fma(-0.5, t190, -0.5 * t189))),
+        ),
+    );
+    let t334 = fma(dq6, t333, t20_f);
+    let t335 = fma(0.5, t260, fma(-0.5, t258, 0.5 * t259));
     let t336 = dq6 * t335;
-    let t337 = dq1 * t330 - t295 - t296 - t297 + t336;
-    let t338 = t336 - t295 - t296 - t297 + dq1 * t331;
-    let t339 = t336 - t295 - t296 - t297 + dq1 * t332;
+    let t337 = fma(dq1, t330, -t295) - t296 - t297 + t336;
+    let t338 = fma(dq1, t331, t336 - t295 - t296 - t297);
+    let t339 = fma(dq1, t332, t336 - t295 - t296 - t297);
     let t340 = t192 - t193;
-    let t341 = dq1 * t333 + dq2 * t335 + dq3 * t335 + dq4 * t335 + dq5 * t340;
-    let t342 = 0.5 * t252 - 0.5 * t217 - 0.5 * t218;
-    let t343 = 0.5 * t253 - 0.5 * t217 - 0.5 * t218;
-    let t344 = 0.5 * t253 - 0.5 * t234;
-    let t345 = 0.5 * t254 - 0.5 * t248 - 0.5 * t251;
-    let t346 = dq1 * (t193 - t192 - 0.5 * t204 - 0.5 * t205 - 0.5 * t206) + dq2 * t342
-        + dq3 * t343 + dq4 * t344 + dq5 * t345;
-    let t347 = 0.5 * t258 - 0.5 * t259 - 0.5 * t260;
+    let t21_f = fma(dq4, t335, fma(dq3, t335, fma(dq2, t335, dq1 * t333)));
+    let t341 = fma(dq5, t340, t21_f);
+    let t342 = fma(-0.5, t218, fma(-0.5, t217, 0.5 * t252));
+    let t343 = fma(-0.5, t218, fma(-0.5, t217, 0.5 * t253));
+    let t344 = fma(-0.5, t234, 0.5 * t253);
+    let t345 = fma(-0.5, t251, fma(-0.5, t248, 0.5 * t254));
+    let t22_f = fma(
+        dq4,
+        t344,
+        fma(
+            dq3,
+            t343,
+            fma(
+                dq2,
+                t342,
+                dq1 * fma(-0.5, t206, fma(-0.5, t205, fma(-0.5, t204, t193 - t192))),
+            ),
+        ),
+    );
+    let t346 = fma(dq5, t345, t22_f);
+    let t347 = fma(-0.5, t260, fma(-0.5, t259, 0.5 * t258));
     let t348 = dq5 * t347;
-    let t349 = dq1 * t342 - 0.5 * t302 - 0.5 * t303 - 0.5 * t304 + t348;
-    let t350 = t348 - 0.5 * t302 - 0.5 * t303 - 0.5 * t304 + dq1 * t343;
-    let t351 = t348 - 0.5 * t302 - 0.5 * t303 - 0.5 * t304 + dq1 * t344;
-    let t352 = dq1 * t345 + dq2 * t347 + dq3 * t347 + dq4 * t347 + dq5 * (t193 - t192);
-    let t353 = p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t40 + t42 + t45 + t90
-        + t1 * t103 + t3 * t109 + t5 * t110
-        + p.o2y * (p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6) + 2.0 * t112 + 2.0 * t114)
-        + p.o3z * (t115 + 2.0 * t2 * t116) + p.o3y * (t112 + 2.0 * t114)
-        + p.o5y * p.o5y * t113 + t117;
+    let t349 = fma(-0.5, t304, fma(-0.5, t303, fma(-0.5, t302, dq1 * t342))) + t348;
+    let t23_f = fma(-0.5, t304, fma(-0.5, t303, fma(-0.5, t302, t348)));
+    let t350 = fma(dq1, t343, t23_f);
+    let t24_f = fma(-0.5, t304, fma(-0.5, t303, fma(-0.5, t302, t348)));
+    let t351 = fma(dq1, t344, t24_f);
+    let t25_f = fma(dq4, t347, fma(dq3, t347, fma(dq2, t347, dq1 * t345)));
+    let t352 = fma(dq5, t193 - t192, t25_f);
+    let t26_f = fma(
+        t5,
+        t110,
+        fma(
+            t3,
+            t109,
+            fma(
+                t1,
+                t103,
+                p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t40 + t42 + t45 + t90,
+            ),
+        ),
+    );
+    let t27_f = fma(
+        p.o3y,
+        fma(2.0, t114, t112),
+        fma(
+            p.o3z,
+            fma(2.0 * t2, t116, t115),
+            fma(
+                p.o2y,
+                fma(
+                    2.0,
+                    t114,
+                    fma(2.0, t112, p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6)),
+                ),
+                t26_f,
+            ),
+        ),
+    );
+    let t353 = fma(p.o5y * p.o5y, t113, t27_f) + t117;
     let t354 = 1.0 / t353;
-    let t355 = (t1 * t130 + t136) * t354;
-    let t356 = (t136 + t1 * t137) * t354;
-    let t357 = (t7 * t148 + p.o6z * p.m6 * (t0 * t150 + t1 * t153)) * t354;
-    let t358 = (t146 + t9 * t163 + p.i5zz * t145) * t354;
+    let t355 = fma(t1, t130, t136) * t354;
+    let t356 = fma(t1, t137, t136) * t354;
+    let t357 = fma(p.o6z * p.m6, fma(t1, t153, t0 * t150), t7 * t148) * t354;
+    let t358 = fma(p.i5zz, t145, fma(t9, t163, t146)) * t354;
     let t359 = p.i6yy * t7 * t164 * t354;
-    let t360 = p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t40 + t42 + t46 + t51
-        + p.o3z * (t115 + 2.0 * t2 * t166 - 2.0 * p.o6z * p.m6 * t3 * t4) + t167
-        - t353 * t355 * t355;
+    let t360 = fma(
+        -t353 * t355,
+        t355,
+        fma(
+            p.o3z,
+            fma(-2.0 * p.o6z * p.m6 * t3, t4, fma(2.0 * t2, t166, t115)),
+            p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t40 + t42 + t46 + t51,
+        ) + t167,
+    );
     let t361 = 1.0 / t360;
     let t362 = t361
-        * (p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51
-            + p.o4z * (t89 - 2.0 * t165 + p.o3z * t2 * t88)
-            + p.o3z * (p.o6z * p.m6 * t12 + p.m3 * p.c3z * t2) - t353 * t355 * t356);
+        * fma(
+            -t353 * t355,
+            t356,
+            fma(
+                p.o3z,
+                fma(p.m3 * p.c3z, t2, p.o6z * p.m6 * t12),
+                fma(
+                    p.o4z,
+                    fma(p.o3z * t2, t88, fma(-2.0, t165, t89)),
+                    p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51,
+                ),
+            ),
+        );
     let t363 = t361
-        * (p.i4yy + p.i5yy + p.i6yy + t51 + p.o6z * p.m6 * (p.o6z - t43 + p.o3z * t12)
-            - t353 * t355 * t357);
-    let t364 = t361 * (t168 - t353 * t355 * t358);
-    let t365 = t361 * (t44 - t353 * t355 * t359);
-    let t366 = p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51 + t167
-        - t353 * t356 * t356 - t360 * t362 * t362;
+        * fma(
+            -t353 * t355,
+            t357,
+            fma(
+                p.o6z * p.m6,
+                fma(p.o3z, t12, p.o6z - t43),
+                p.i4yy + p.i5yy + p.i6yy + t51,
+            ),
+        );
+    let t364 = t361 * fma(-t353 * t355, t358, t168);
+    let t365 = t361 * fma(-t353 * t355, t359, t44);
+    let t366 = fma(
+        -t360 * t362,
+        t362,
+        fma(
+            -t353 * t356,
+            t356,
+            p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51 + t167,
+        ),
+    );
     let t367 = 1.0 / t366;
     let t368 = t367
-        * (p.i4yy + p.i5yy + p.i6yy + t51 + p.o6z * p.m6 * (p.o6z - t43)
-            - t353 * t356 * t357 - t360 * t362 * t363);
-    let t369 = t367 * (t168 - t353 * t356 * t358 - t360 * t362 * t364);
-    let t370 = t367 * (t44 - t353 * t356 * t359 - t360 * t362 * t365);
-    let t371 = p.i4yy + p.i5yy + p.i6yy + t46 + t51 - t353 * t357 * t357
-        - t360 * t363 * t363 - t366 * t368 * t368;
+        * fma(
+            -t360 * t362,
+            t363,
+            fma(
+                -t353 * t356,
+                t357,
+                fma(p.o6z * p.m6, p.o6z - t43, p.i4yy + p.i5yy + p.i6yy + t51),
+            ),
+        );
+    let t369 = t367 * fma(-t360 * t362, t364, fma(-t353 * t356, t358, t168));
+    let t370 = t367 * fma(-t360 * t362, t365, fma(-t353 * t356, t359, t44));
+    let t371 = fma(
+        -t366 * t368,
+        t368,
+        fma(
+            -t360 * t363,
+            t363,
+            fma(-t353 * t357, t357, p.i4yy + p.i5yy + p.i6yy + t46 + t51),
+        ),
+    );
     let t372 = 1.0 / t371;
     let t373 = t372
-        * (t168 - t353 * t357 * t358 - t360 * t363 * t364 - t366 * t368 * t369);
+        * fma(
+            -t366 * t368,
+            t369,
+            fma(-t360 * t363, t364, fma(-t353 * t357, t358, t168)),
+        );
     let t374 = t372
-        * (t44 - t353 * t357 * t359 - t360 * t363 * t365 - t366 * t368 * t370);
-    let t375 = p.i5zz + t45 + t117 - t353 * t358 * t358 - t360 * t364 * t364
-        - t366 * t369 * t369 - t371 * t373 * t373;
+        * fma(-t366 * t368, t370, fma(-t360 * t363, t365, fma(-t353 * t357, t359, t44)));
+    let t28_f = fma(
+        -t366 * t369,
+        t369,
+        fma(-t360 * t364, t364, fma(-t353 * t358, t358, p.i5zz + t45 + t117)),
+    );
+    let t375 = fma(-t371 * t373, t373, t28_f);
     let t376 = 1.0 / t375;
     let t377 = t376
-        * (-t353 * t358 * t359 - t360 * t364 * t365 - t366 * t369 * t370
-            - t371 * t373 * t374);
-    let t378 = 1.0
-        / (p.i6yy - t353 * t359 * t359 - t360 * t365 * t365 - t366 * t370 * t370
-            - t371 * t374 * t374 - t375 * t377 * t377);
+        * fma(
+            -t371 * t373,
+            t374,
+            fma(-t366 * t369, t370, fma(-t360 * t364, t365, -t353 * t358 * t359)),
+        );
+    let t29_f = fma(
+        -t366 * t370,
+        t370,
+        fma(-t360 * t365, t365, fma(-t353 * t359, t359, p.i6yy)),
+    );
+    let t378 = 1.0 / fma(-t375 * t377, t377, fma(-t371 * t374, t374, t29_f));
     let t379 = 1.0 / p.r_weight[0];
     let t380 = 1.0 / p.r_weight[1];
     let t381 = 1.0 / p.r_weight[2];
     let t382 = 1.0 / p.r_weight[3];
     let t383 = 1.0 / p.r_weight[4];
     let t384 = 1.0 / p.r_weight[5];
-    let t385 = s1_8 - s1_7 * t355;
-    let t386 = s1_9 - s1_7 * t356 - t362 * t385;
-    let t387 = s1_10 - s1_7 * t357 - t363 * t385 - t368 * t386;
-    let t388 = s1_11 - s1_7 * t358 - t364 * t385 - t369 * t386 - t373 * t387;
-    let t389 = t378
-        * (s1_12 - s1_7 * t359 - t365 * t385 - t370 * t386 - t374 * t387 - t377 * t388);
-    let t390 = t376 * t388 - t377 * t389;
-    let t391 = t372 * t387 - t373 * t390 - t374 * t389;
-    let t392 = t367 * t386 - t368 * t391 - t369 * t390 - t370 * t389;
-    let t393 = t361 * t385 - t362 * t392 - t363 * t391 - t364 * t390 - t365 * t389;
-    let t394 = s1_7 * t354 - t355 * t393 - t356 * t392 - t357 * t391 - t358 * t390
-        - t359 * t389;
-    let t395 = s2_8 - s2_7 * t355;
-    let t396 = s2_9 - s2_7 * t356 - t362 * t395;
-    let t397 = s2_10 - s2_7 * t357 - t363 * t395 - t368 * t396;
-    let t398 = s2_11 - s2_7 * t358 - t364 * t395 - t369 * t396 - t373 * t397;
-    let t399 = t378
-        * (s2_12 - s2_7 * t359 - t365 * t395 - t370 * t396 - t374 * t397 - t377 * t398);
-    let t400 = t376 * t398 - t377 * t399;
-    let t401 = t372 * t397 - t373 * t400 - t374 * t399;
-    let t402 = t367 * t396 - t368 * t401 - t369 * t400 - t370 * t399;
-    let t403 = t361 * t395 - t362 * t402 - t363 * t401 - t364 * t400 - t365 * t399;
-    let t404 = s2_7 * t354 - t355 * t403 - t356 * t402 - t357 * t401 - t358 * t400
-        - t359 * t399;
-    let t405 = s3_8 - s3_7 * t355;
-    let t406 = s3_9 - s3_7 * t356 - t362 * t405;
-    let t407 = s3_10 - s3_7 * t357 - t363 * t405 - t368 * t406;
-    let t408 = s3_11 - s3_7 * t358 - t364 * t405 - t369 * t406 - t373 * t407;
-    let t409 = t378
-        * (s3_12 - s3_7 * t359 - t365 * t405 - t370 * t406 - t374 * t407 - t377 * t408);
-    let t410 = t376 * t408 - t377 * t409;
-    let t411 = t372 * t407 - t373 * t410 - t374 * t409;
-    let t412 = t367 * t406 - t368 * t411 - t369 * t410 - t370 * t409;
-    let t413 = t361 * t405 - t362 * t412 - t363 * t411 - t364 * t410 - t365 * t409;
-    let t414 = s3_7 * t354 - t355 * t413 - t356 * t412 - t357 * t411 - t358 * t410
-        - t359 * t409;
-    let t415 = s4_8 - s4_7 * t355;
-    let t416 = s4_9 - s4_7 * t356 - t362 * t415;
-    let t417 = s4_10 - s4_7 * t357 - t363 * t415 - t368 * t416;
-    let t418 = s4_11 - s4_7 * t358 - t364 * t415 - t369 * t416 - t373 * t417;
-    let t419 = t378
-        * (s4_12 - s4_7 * t359 - t365 * t415 - t370 * t416 - t374 * t417 - t377 * t418);
-    let t420 = t376 * t418 - t377 * t419;
-    let t421 = t372 * t417 - t373 * t420 - t374 * t419;
-    let t422 = t367 * t416 - t368 * t421 - t369 * t420 - t370 * t419;
-    let t423 = t361 * t415 - t362 * t422 - t363 * t421 - t364 * t420 - t365 * t419;
-    let t424 = s4_7 * t354 - t355 * t423 - t356 * t422 - t357 * t421 - t358 * t420
-        - t359 * t419;
-    let t425 = s5_8 - s5_7 * t355;
-    let t426 = s5_9 - s5_7 * t356 - t362 * t425;
-    let t427 = s5_10 - s5_7 * t357 - t363 * t425 - t368 * t426;
-    let t428 = s5_11 - s5_7 * t358 - t364 * t425 - t369 * t426 - t373 * t427;
-    let t429 = t378
-        * (s5_12 - s5_7 * t359 - t365 * t425 - t370 * t426 - t374 * t427 - t377 * t428);
-    let t430 = t376 * t428 - t377 * t429;
-    let t431 = t372 * t427 - t373 * t430 - t374 * t429;
-    let t432 = t367 * t426 - t368 * t431 - t369 * t430 - t370 * t429;
-    let t433 = t361 * t425 - t362 * t432 - t363 * t431 - t364 * t430 - t365 * t429;
-    let t434 = s5_7 * t354 - t355 * t433 - t356 * t432 - t357 * t431 - t358 * t430
-        - t359 * t429;
-    let t435 = s6_8 - s6_7 * t355;
-    let t436 = s6_9 - s6_7 * t356 - t362 * t435;
-    let t437 = s6_10 - s6_7 * t357 - t363 * t435 - t368 * t436;
-    let t438 = s6_11 - s6_7 * t358 - t364 * t435 - t369 * t436 - t373 * t437;
-    let t439 = t378
-        * (s6_12 - s6_7 * t359 - t365 * t435 - t370 * t436 - t374 * t437 - t377 * t438);
-    let t440 = t376 * t438 - t377 * t439;
-    let t441 = t372 * t437 - t373 * t440 - t374 * t439;
-    let t442 = t367 * t436 - t368 * t441 - t369 * t440 - t370 * t439;
-    let t443 = t361 * t435 - t362 * t442 - t363 * t441 - t364 * t440 - t365 * t439;
-    let t444 = s6_7 * t354 - t355 * t443 - t356 * t442 - t357 * t441 - t358 * t440
-        - t359 * t439;
-    let t445 = s7_8 - s7_7 * t355;
-    let t446 = s7_9 - s7_7 * t356 - t362 * t445;
-    let t447 = s7_10 - s7_7 * t357 - t363 * t445 - t368 * t446;
-    let t448 = s7_11 - s7_7 * t358 - t364 * t445 - t369 * t446 - t373 * t447;
-    let t449 = t378
-        * (s7_12 - s7_7 * t359 - t365 * t445 - t370 * t446 - t374 * t447 - t377 * t448);
-    let t450 = t376 * t448 - t377 * t449;
-    let t451 = t372 * t447 - t373 * t450 - t374 * t449;
-    let t452 = t367 * t446 - t368 * t451 - t369 * t450 - t370 * t449;
-    let t453 = t361 * t445 - t362 * t452 - t363 * t451 - t364 * t450 - t365 * t449;
-    let t454 = s7_7 * t354 - t355 * t453 - t356 * t452 - t357 * t451 - t358 * t450
-        - t359 * t449;
-    let t455 = s8_8 - s7_8 * t355;
-    let t456 = s8_9 - s7_8 * t356 - t362 * t455;
-    let t457 = s8_10 - s7_8 * t357 - t363 * t455 - t368 * t456;
-    let t458 = s8_11 - s7_8 * t358 - t364 * t455 - t369 * t456 - t373 * t457;
-    let t459 = t378
-        * (s8_12 - s7_8 * t359 - t365 * t455 - t370 * t456 - t374 * t457 - t377 * t458);
-    let t460 = t376 * t458 - t377 * t459;
-    let t461 = t372 * t457 - t373 * t460 - t374 * t459;
-    let t462 = t367 * t456 - t368 * t461 - t369 * t460 - t370 * t459;
-    let t463 = t361 * t455 - t362 * t462 - t363 * t461 - t364 * t460 - t365 * t459;
-    let t464 = s7_8 * t354 - t355 * t463 - t356 * t462 - t357 * t461 - t358 * t460
-        - t359 * t459;
-    let t465 = s8_9 - s7_9 * t355;
-    let t466 = s9_9 - s7_9 * t356 - t362 * t465;
-    let t467 = s9_10 - s7_9 * t357 - t363 * t465 - t368 * t466;
-    let t468 = s9_11 - s7_9 * t358 - t364 * t465 - t369 * t466 - t373 * t467;
-    let t469 = t378
-        * (s9_12 - s7_9 * t359 - t365 * t465 - t370 * t466 - t374 * t467 - t377 * t468);
-    let t470 = t376 * t468 - t377 * t469;
-    let t471 = t372 * t467 - t373 * t470 - t374 * t469;
-    let t472 = t367 * t466 - t368 * t471 - t369 * t470 - t370 * t469;
-    let t473 = t361 * t465 - t362 * t472 - t363 * t471 - t364 * t470 - t365 * t469;
-    let t474 = s7_9 * t354 - t355 * t473 - t356 * t472 - t357 * t471 - t358 * t470
-        - t359 * t469;
-    let t475 = s8_10 - s7_10 * t355;
-    let t476 = s9_10 - s7_10 * t356 - t362 * t475;
-    let t477 = s10_10 - s7_10 * t357 - t363 * t475 - t368 * t476;
-    let t478 = s10_11 - s7_10 * t358 - t364 * t475 - t369 * t476 - t373 * t477;
-    let t479 = t378
-        * (s10_12 - s7_10 * t359 - t365 * t475 - t370 * t476 - t374 * t477
-            - t377 * t478);
-    let t480 = t376 * t478 - t377 * t479;
-    let t481 = t372 * t477 - t373 * t480 - t374 * t479;
-    let t482 = t367 * t476 - t368 * t481 - t369 * t480 - t370 * t479;
-    let t483 = t361 * t475 - t362 * t482 - t363 * t481 - t364 * t480 - t365 * t479;
-    let t484 = s7_10 * t354 - t355 * t483 - t356 * t482 - t357 * t481 - t358 * t480
-        - t359 * t479;
-    let t485 = s8_11 - s7_11 * t355;
-    let t486 = s9_11 - s7_11 * t356 - t362 * t485;
-    let t487 = s10_11 - s7_11 * t357 - t363 * t485 - t368 * t486;
-    let t488 = s11_11 - s7_11 * t358 - t364 * t485 - t369 * t486 - t373 * t487;
-    let t489 = t378
-        * (s11_12 - s7_11 * t359 - t365 * t485 - t370 * t486 - t374 * t487
-            - t377 * t488);
-    let t490 = t376 * t488 - t377 * t489;
-    let t491 = t372 * t487 - t373 * t490 - t374 * t489;
-    let t492 = t367 * t486 - t368 * t491 - t369 * t490 - t370 * t489;
-    let t493 = t361 * t485 - t362 * t492 - t363 * t491 - t364 * t490 - t365 * t489;
-    let t494 = s7_11 * t354 - t355 * t493 - t356 * t492 - t357 * t491 - t358 * t490
-        - t359 * t489;
-    let t495 = s8_12 - s7_12 * t355;
-    let t496 = s9_12 - s7_12 * t356 - t362 * t495;
-    let t497 = s10_12 - s7_12 * t357 - t363 * t495 - t368 * t496;
-    let t498 = s11_12 - s7_12 * t358 - t364 * t495 - t369 * t496 - t373 * t497;
-    let t499 = t378
-        * (s12_12 - s7_12 * t359 - t365 * t495 - t370 * t496 - t374 * t497
-            - t377 * t498);
-    let t500 = t376 * t498 - t377 * t499;
-    let t501 = t372 * t497 - t373 * t500 - t374 * t499;
-    let t502 = t367 * t496 - t368 * t501 - t369 * t500 - t370 * t499;
-    let t503 = t361 * t495 - t362 * t502 - t363 * t501 - t364 * t500 - t365 * t499;
-    let t504 = s7_12 * t354 - t355 * t503 - t356 * t502 - t357 * t501 - t358 * t500
-        - t359 * t499;
+    let t385 = fma(-s1_7, t355, s1_8);
+    let t386 = fma(-t362, t385, fma(-s1_7, t356, s1_9));
+    let t387 = fma(-t368, t386, fma(-t363, t385, fma(-s1_7, t357, s1_10)));
+    let t30_f = fma(-t369, t386, fma(-t364, t385, fma(-s1_7, t358, s1_11)));
+    let t388 = fma(-t373, t387, t30_f);
+    let t31_f = fma(-t370, t386, fma(-t365, t385, fma(-s1_7, t359, s1_12)));
+    let t389 = t378 * fma(-t377, t388, fma(-t374, t387, t31_f));
+    let t390 = fma(-t377, t389, t376 * t388);
+    let t391 = fma(-t374, t389, fma(-t373, t390, t372 * t387));
+    let t392 = fma(-t370, t389, fma(-t369, t390, fma(-t368, t391, t367 * t386)));
+    let t32_f = fma(-t364, t390, fma(-t363, t391, fma(-t362, t392, t361 * t385)));
+    let t393 = fma(-t365, t389, t32_f);
+    let t33_f = fma(-t357, t391, fma(-t356, t392, fma(-t355, t393, s1_7 * t354)));
+    let t394 = fma(-t359, t389, fma(-t358, t390, t33_f));
+    let t395 = fma(-s2_7, t355, s2_8);
+    let t396 = fma(-t362, t395, fma(-s2_7, t356, s2_9));
+    let t397 = fma(-t368, t396, fma(-t363, t395, fma(-s2_7, t357, s2_10)));
+    let t34_f = fma(-t369, t396, fma(-t364, t395, fma(-s2_7, t358, s2_11)));
+    let t398 = fma(-t373, t397, t34_f);
+    let t35_f = fma(-t370, t396, fma(-t365, t395, fma(-s2_7, t359, s2_12)));
+    let t399 = t378 * fma(-t377, t398, fma(-t374, t397, t35_f));
+    let t400 = fma(-t377, t399, t376 * t398);
+    let t401 = fma(-t374, t399, fma(-t373, t400, t372 * t397));
+    let t402 = fma(-t370, t399, fma(-t369, t400, fma(-t368, t401, t367 * t396)));
+    let t36_f = fma(-t364, t400, fma(-t363, t401, fma(-t362, t402, t361 * t395)));
+    let t403 = fma(-t365, t399, t36_f);
+    let t37_f = fma(-t357, t401, fma(-t356, t402, fma(-t355, t403, s2_7 * t354)));
+    let t404 = fma(-t359, t399, fma(-t358, t400, t37_f));
+    let t405 = fma(-s3_7, t355, s3_8);
+    let t406 = fma(-t362, t405, fma(-s3_7, t356, s3_9));
+    let t407 = fma(-t368, t406, fma(-t363, t405, fma(-s3_7, t357, s3_10)));
+    let t38_f = fma(-t369, t406, fma(-t364, t405, fma(-s3_7, t358, s3_11)));
+    let t408 = fma(-t373, t407, t38_f);
+    let t39_f = fma(-t370, t406, fma(-t365, t405, fma(-s3_7, t359, s3_12)));
+    let t409 = t378 * fma(-t377, t408, fma(-t374, t407, t39_f));
+    let t410 = fma(-t377, t409, t376 * t408);
+    let t411 = fma(-t374, t409, fma(-t373, t410, t372 * t407));
+    let t412 = fma(-t370, t409, fma(-t369, t410, fma(-t368, t411, t367 * t406)));
+    let t40_f = fma(-t364, t410, fma(-t363, t411, fma(-t362, t412, t361 * t405)));
+    let t413 = fma(-t365, t409, t40_f);
+    let t41_f = fma(-t357, t411, fma(-t356, t412, fma(-t355, t413, s3_7 * t354)));
+    let t414 = fma(-t359, t409, fma(-t358, t410, t41_f));
+    let t415 = fma(-s4_7, t355, s4_8);
+    let t416 = fma(-t362, t415, fma(-s4_7, t356, s4_9));
+    let t417 = fma(-t368, t416, fma(-t363, t415, fma(-s4_7, t357, s4_10)));
+    let t42_f = fma(-t369, t416, fma(-t364, t415, fma(-s4_7, t358, s4_11)));
+    let t418 = fma(-t373, t417, t42_f);
+    let t43_f = fma(-t370, t416, fma(-t365, t415, fma(-s4_7, t359, s4_12)));
+    let t419 = t378 * fma(-t377, t418, fma(-t374, t417, t43_f));
+    let t420 = fma(-t377, t419, t376 * t418);
+    let t421 = fma(-t374, t419, fma(-t373, t420, t372 * t417));
+    let t422 = fma(-t370, t419, fma(-t369, t420, fma(-t368, t421, t367 * t416)));
+    let t44_f = fma(-t364, t420, fma(-t363, t421, fma(-t362, t422, t361 * t415)));
+    let t423 = fma(-t365, t419, t44_f);
+    let t45_f = fma(-t357, t421, fma(-t356, t422, fma(-t355, t423, s4_7 * t354)));
+    let t424 = fma(-t359, t419, fma(-t358, t420, t45_f));
+    let t425 = fma(-s5_7, t355, s5_8);
+    let t426 = fma(-t362, t425, fma(-s5_7, t356, s5_9));
+    let t427 = fma(-t368, t426, fma(-t363, t425, fma(-s5_7, t357, s5_10)));
+    let t46_f = fma(-t369, t426, fma(-t364, t425, fma(-s5_7, t358, s5_11)));
+    let t428 = fma(-t373, t427, t46_f);
+    let t47_f = fma(-t370, t426, fma(-t365, t425, fma(-s5_7, t359, s5_12)));
+    let t429 = t378 * fma(-t377, t428, fma(-t374, t427, t47_f));
+    let t430 = fma(-t377, t429, t376 * t428);
+    let t431 = fma(-t374, t429, fma(-t373, t430, t372 * t427));
+    let t432 = fma(-t370, t429, fma(-t369, t430, fma(-t368, t431, t367 * t426)));
+    let t48_f = fma(-t364, t430, fma(-t363, t431, fma(-t362, t432, t361 * t425)));
+    let t433 = fma(-t365, t429, t48_f);
+    let t49_f = fma(-t357, t431, fma(-t356, t432, fma(-t355, t433, s5_7 * t354)));
+    let t434 = fma(-t359, t429, fma(-t358, t430, t49_f));
+    let t435 = fma(-s6_7, t355, s6_8);
+    let t436 = fma(-t362, t435, fma(-s6_7, t356, s6_9));
+    let t437 = fma(-t368, t436, fma(-t363, t435, fma(-s6_7, t357, s6_10)));
+    let t50_f = fma(-t369, t436, fma(-t364, t435, fma(-s6_7, t358, s6_11)));
+    let t438 = fma(-t373, t437, t50_f);
+    let t51_f = fma(-t370, t436, fma(-t365, t435, fma(-s6_7, t359, s6_12)));
+    let t439 = t378 * fma(-t377, t438, fma(-t374, t437, t51_f));
+    let t440 = fma(-t377, t439, t376 * t438);
+    let t441 = fma(-t374, t439, fma(-t373, t440, t372 * t437));
+    let t442 = fma(-t370, t439, fma(-t369, t440, fma(-t368, t441, t367 * t436)));
+    let t52_f = fma(-t364, t440, fma(-t363, t441, fma(-t362, t442, t361 * t435)));
+    let t443 = fma(-t365, t439, t52_f);
+    let t53_f = fma(-t357, t441, fma(-t356, t442, fma(-t355, t443, s6_7 * t354)));
+    let t444 = fma(-t359, t439, fma(-t358, t440, t53_f));
+    let t445 = fma(-s7_7, t355, s7_8);
+    let t446 = fma(-t362, t445, fma(-s7_7, t356, s7_9));
+    let t447 = fma(-t368, t446, fma(-t363, t445, fma(-s7_7, t357, s7_10)));
+    let t54_f = fma(-t369, t446, fma(-t364, t445, fma(-s7_7, t358, s7_11)));
+    let t448 = fma(-t373, t447, t54_f);
+    let t55_f = fma(-t370, t446, fma(-t365, t445, fma(-s7_7, t359, s7_12)));
+    let t449 = t378 * fma(-t377, t448, fma(-t374, t447, t55_f));
+    let t450 = fma(-t377, t449, t376 * t448);
+    let t451 = fma(-t374, t449, fma(-t373, t450, t372 * t447));
+    let t452 = fma(-t370, t449, fma(-t369, t450, fma(-t368, t451, t367 * t446)));
+    let t56_f = fma(-t364, t450, fma(-t363, t451, fma(-t362, t452, t361 * t445)));
+    let t453 = fma(-t365, t449, t56_f);
+    let t57_f = fma(-t357, t451, fma(-t356, t452, fma(-t355, t453, s7_7 * t354)));
+    let t454 = fma(-t359, t449, fma(-t358, t450, t57_f));
+    let t455 = fma(-s7_8, t355, s8_8);
+    let t456 = fma(-t362, t455, fma(-s7_8, t356, s8_9));
+    let t457 = fma(-t368, t456, fma(-t363, t455, fma(-s7_8, t357, s8_10)));
+    let t58_f = fma(-t369, t456, fma(-t364, t455, fma(-s7_8, t358, s8_11)));
+    let t458 = fma(-t373, t457, t58_f);
+    let t59_f = fma(-t370, t456, fma(-t365, t455, fma(-s7_8, t359, s8_12)));
+    let t459 = t378 * fma(-t377, t458, fma(-t374, t457, t59_f));
+    let t460 = fma(-t377, t459, t376 * t458);
+    let t461 = fma(-t374, t459, fma(-t373, t460, t372 * t457));
+    let t462 = fma(-t370, t459, fma(-t369, t460, fma(-t368, t461, t367 * t456)));
+    let t60_f = fma(-t364, t460, fma(-t363, t461, fma(-t362, t462, t361 * t455)));
+    let t463 = fma(-t365, t459, t60_f);
+    let t61_f = fma(-t357, t461, fma(-t356, t462, fma(-t355, t463, s7_8 * t354)));
+    let t464 = fma(-t359, t459, fma(-t358, t460, t61_f));
+    let t465 = fma(-s7_9, t355, s8_9);
+    let t466 = fma(-t362, t465, fma(-s7_9, t356, s9_9));
+    let t467 = fma(-t368, t466, fma(-t363, t465, fma(-s7_9, t357, s9_10)));
+    let t62_f = fma(-t369, t466, fma(-t364, t465, fma(-s7_9, t358, s9_11)));
+    let t468 = fma(-t373, t467, t62_f);
+    let t63_f = fma(-t370, t466, fma(-t365, t465, fma(-s7_9, t359, s9_12)));
+    let t469 = t378 * fma(-t377, t468, fma(-t374, t467, t63_f));
+    let t470 = fma(-t377, t469, t376 * t468);
+    let t471 = fma(-t374, t469, fma(-t373, t470, t372 * t467));
+    let t472 = fma(-t370, t469, fma(-t369, t470, fma(-t368, t471, t367 * t466)));
+    let t64_f = fma(-t364, t470, fma(-t363, t471, fma(-t362, t472, t361 * t465)));
+    let t473 = fma(-t365, t469, t64_f);
+    let t65_f = fma(-t357, t471, fma(-t356, t472, fma(-t355, t473, s7_9 * t354)));
+    let t474 = fma(-t359, t469, fma(-t358, t470, t65_f));
+    let t475 = fma(-s7_10, t355, s8_10);
+    let t476 = fma(-t362, t475, fma(-s7_10, t356, s9_10));
+    let t477 = fma(-t368, t476, fma(-t363, t475, fma(-s7_10, t357, s10_10)));
+    let t66_f = fma(-t369, t476, fma(-t364, t475, fma(-s7_10, t358, s10_11)));
+    let t478 = fma(-t373, t477, t66_f);
+    let t67_f = fma(-t370, t476, fma(-t365, t475, fma(-s7_10, t359, s10_12)));
+    let t479 = t378 * fma(-t377, t478, fma(-t374, t477, t67_f));
+    let t480 = fma(-t377, t479, t376 * t478);
+    let t481 = fma(-t374, t479, fma(-t373, t480, t372 * t477));
+    let t482 = fma(-t370, t479, fma(-t369, t480, fma(-t368, t481, t367 * t476)));
+    let t68_f = fma(-t364, t480, fma(-t363, t481, fma(-t362, t482, t361 * t475)));
+    let t483 = fma(-t365, t479, t68_f);
+    let t69_f = fma(-t357, t481, fma(-t356, t482, fma(-t355, t483, s7_10 * t354)));
+    let t484 = fma(-t359, t479, fma(-t358, t480, t69_f));
+    let t485 = fma(-s7_11, t355, s8_11);
+    let t486 = fma(-t362, t485, fma(-s7_11, t356, s9_11));
+    let t487 = fma(-t368, t486, fma(-t363, t485, fma(-s7_11, t357, s10_11)));
+    let t70_f = fma(-t369, t486, fma(-t364, t485, fma(-s7_11, t358, s11_11)));
+    let t488 = fma(-t373, t487, t70_f);
+    let t71_f = fma(-t370, t486, fma(-t365, t485, fma(-s7_11, t359, s11_12)));
+    let t489 = t378 * fma(-t377, t488, fma(-t374, t487, t71_f));
+    let t490 = fma(-t377, t489, t376 * t488);
+    let t491 = fma(-t374, t489, fma(-t373, t490, t372 * t487));
+    let t492 = fma(-t370, t489, fma(-t369, t490, fma(-t368, t491, t367 * t486)));
+    let t72_f = fma(-t364, t490, fma(-t363, t491, fma(-t362, t492, t361 * t485)));
+    let t493 = fma(-t365, t489, t72_f);
+    let t73_f = fma(-t357, t491, fma(-t356, t492, fma(-t355, t493, s7_11 * t354)));
+    let t494 = fma(-t359, t489, fma(-t358, t490, t73_f));
+    let t495 = fma(-s7_12, t355, s8_12);
+    let t496 = fma(-t362, t495, fma(-s7_12, t356, s9_12));
+    let t497 = fma(-t368, t496, fma(-t363, t495, fma(-s7_12, t357, s10_12)));
+    let t74_f = fma(-t369, t496, fma(-t364, t495, fma(-s7_12, t358, s11_12)));
+    let t498 = fma(-t373, t497, t74_f);
+    let t75_f = fma(-t370, t496, fma(-t365, t495, fma(-s7_12, t359, s12_12)));
+    let t499 = t378 * fma(-t377, t498, fma(-t374, t497, t75_f));
+    let t500 = fma(-t377, t499, t376 * t498);
+    let t501 = fma(-t374, t499, fma(-t373, t500, t372 * t497));
+    let t502 = fma(-t370, t499, fma(-t369, t500, fma(-t368, t501, t367 * t496)));
+    let t76_f = fma(-t364, t500, fma(-t363, t501, fma(-t362, t502, t361 * t495)));
+    let t503 = fma(-t365, t499, t76_f);
+    let t77_f = fma(-t357, t501, fma(-t356, t502, fma(-t355, t503, s7_12 * t354)));
+    let t504 = fma(-t359, t499, fma(-t358, t500, t77_f));
+    let t78_f = fma(
+        t381 * t392,
+        t392,
+        fma(t380 * t393, t393, fma(t379 * t394, t394, -p.q_weight[0])),
+    );
+    let t79_f = fma(
+        t382 * t391,
+        t401,
+        fma(t381 * t392, t402, fma(t380 * t393, t403, t379 * t394 * t404)),
+    );
+    let t80_f = fma(
+        t382 * t391,
+        t411,
+        fma(t381 * t392, t412, fma(t380 * t393, t413, t379 * t394 * t414)),
+    );
+    let t81_f = fma(
+        t382 * t391,
+        t421,
+        fma(t381 * t392, t422, fma(t380 * t393, t423, t379 * t394 * t424)),
+    );
+    let t82_f = fma(
+        t382 * t391,
+        t431,
+        fma(t381 * t392, t432, fma(t380 * t393, t433, t379 * t394 * t434)),
+    );
+    let t83_f = fma(
+        t382 * t391,
+        t441,
+        fma(t381 * t392, t442, fma(t380 * t393, t443, t379 * t394 * t444)),
+    );
+    let t84_f = fma(t311, t392, fma(t286, t393, fma(t266, t394, -s1_1)));
+    let t85_f = fma(t346, t389, fma(t334, t390, fma(t324, t391, t84_f)));
+    let t86_f = fma(
+        t381 * t392,
+        t452,
+        fma(t380 * t393, t453, fma(t379 * t394, t454, t85_f)),
+    );
+    let t87_f = fma(t313, t392, fma(t290, t393, fma(t271, t394, -s1_2)));
+    let t88_f = fma(t349, t389, fma(t337, t390, fma(t325, t391, t87_f)));
+    let t89_f = fma(
+        t381 * t392,
+        t462,
+        fma(t380 * t393, t463, fma(t379 * t394, t464, t88_f)),
+    );
+    let t90_f = fma(t314, t392, fma(t293, t393, fma(t275, t394, -s1_3)));
+    let t91_f = fma(t350, t389, fma(t338, t390, fma(t326, t391, t90_f)));
+    let t92_f = fma(
+        t381 * t392,
+        t472,
+        fma(t380 * t393, t473, fma(t379 * t394, t474, t91_f)),
+    );
+    let t93_f = fma(t317, t392, fma(t294, t393, fma(t278, t394, -s1_4)));
+    let t94_f = fma(t351, t389, fma(t339, t390, fma(t327, t391, t93_f)));
+    let t95_f = fma(
+        t381 * t392,
+        t482,
+        fma(t380 * t393, t483, fma(t379 * t394, t484, t94_f)),
+    );
+    let t96_f = fma(t318, t392, fma(t301, t393, fma(t280, t394, -s1_5)));
+    let t97_f = fma(t352, t389, fma(dq6 * t340, t390, fma(t328, t391, t96_f)));
+    let t98_f = fma(
+        t381 * t392,
+        t492,
+        fma(t380 * t393, t493, fma(t379 * t394, t494, t97_f)),
+    );
+    let t99_f = fma(t319, t392, fma(t306, t393, fma(t281, t394, -s1_6)));
+    let t100_f = fma(t379 * t394, t504, fma(t341, t390, fma(t329, t391, t99_f)));
+    let t101_f = fma(
+        t382 * t391,
+        t501,
+        fma(t381 * t392, t502, fma(t380 * t393, t503, t100_f)),
+    );
+    let t102_f = fma(
+        t381 * t402,
+        t402,
+        fma(t380 * t403, t403, fma(t379 * t404, t404, -p.q_weight[1])),
+    );
+    let t103_f = fma(
+        t382 * t401,
+        t411,
+        fma(t381 * t402, t412, fma(t380 * t403, t413, t379 * t404 * t414)),
+    );
+    let t104_f = fma(
+        t382 * t401,
+        t421,
+        fma(t381 * t402, t422, fma(t380 * t403, t423, t379 * t404 * t424)),
+    );
+    let t105_f = fma(
+        t382 * t401,
+        t431,
+        fma(t381 * t402, t432, fma(t380 * t403, t433, t379 * t404 * t434)),
+    );
+    let t106_f = fma(
+        t382 * t401,
+        t441,
+        fma(t381 * t402, t442, fma(t380 * t403, t443, t379 * t404 * t444)),
+    );
+    let t107_f = fma(t311, t402, fma(t286, t403, fma(t266, t404, -s1_2)));
+    let t108_f = fma(t346, t399, fma(t334, t400, fma(t324, t401, t107_f)));
+    let t109_f = fma(
+        t381 * t402,
+        t452,
+        fma(t380 * t403, t453, fma(t379 * t404, t454, t108_f)),
+    );
+    let t110_f = fma(t313, t402, fma(t290, t403, fma(t271, t404, -s2_2)));
+    let t111_f = fma(t349, t399, fma(t337, t400, fma(t325, t401, t110_f)));
+    let t112_f = fma(
+        t381 * t402,
+        t462,
+        fma(t380 * t403, t463, fma(t379 * t404, t464, t111_f)),
+    );
+    let t113_f = fma(t314, t402, fma(t293, t403, fma(t275, t404, -s2_3)));
+    let t114_f = fma(t350, t399, fma(t338, t400, fma(t326, t401, t113_f)));
+    let t115_f = fma(
+        t381 * t402,
+        t472,
+        fma(t380 * t403, t473, fma(t379 * t404, t474, t114_f)),
+    );
+    let t116_f = fma(t317, t402, fma(t294, t403, fma(t278, t404, -s2_4)));
+    let t117_f = fma(t351, t399, fma(t339, t400, fma(t327, t401, t116_f)));
+    let t118_f = fma(
+        t381 * t402,
+        t482,
+        fma(t380 * t403, t483, fma(t379 * t404, t484, t117_f)),
+    );
+    let t119_f = fma(t318, t402, fma(t301, t403, fma(t280, t404, -s2_5)));
+    let t120_f = fma(t352, t399, fma(dq6 * t340, t400, fma(t328, t401, t119_f)));
+    let t121_f = fma(
+        t381 * t402,
+        t492,
+        fma(t380 * t403, t493, fma(t379 * t404, t494, t120_f)),
+    );
+    let t122_f = fma(t319, t402, fma(t306, t403, fma(t281, t404, -s2_6)));
+    let t123_f = fma(t379 * t404, t504, fma(t341, t400, fma(t329, t401, t122_f)));
+    let t124_f = fma(
+        t382 * t401,
+        t501,
+        fma(t381 * t402, t502, fma(t380 * t403, t503, t123_f)),
+    );
+    let t125_f = fma(
+        t381 * t412,
+        t412,
+        fma(t380 * t413, t413, fma(t379 * t414, t414, -p.q_weight[2])),
+    );
+    let t126_f = fma(
+        t382 * t411,
+        t421,
+        fma(t381 * t412, t422, fma(t380 * t413, t423, t379 * t414 * t424)),
+    );
+    let t127_f = fma(
+        t382 * t411,
+        t431,
+        fma(t381 * t412, t432, fma(t380 * t413, t433, t379 * t414 * t434)),
+    );
+    let t128_f = fma(
+        t382 * t411,
+        t441,
+        fma(t381 * t412, t442, fma(t380 * t413, t443, t379 * t414 * t444)),
+    );
+    let t129_f = fma(t311, t412, fma(t286, t413, fma(t266, t414, -s1_3)));
+    let t130_f = fma(t346, t409, fma(t334, t410, fma(t324, t411, t129_f)));
+    let t131_f = fma(
+        t381 * t412,
+        t452,
+        fma(t380 * t413, t453, fma(t379 * t414, t454, t130_f)),
+    );
+    let t132_f = fma(t313, t412, fma(t290, t413, fma(t271, t414, -s2_3)));
+    let t133_f = fma(t349, t409, fma(t337, t410, fma(t325, t411, t132_f)));
+    let t134_f = fma(
+        t381 * t412,
+        t462,
+        fma(t380 * t413, t463, fma(t379 * t414, t464, t133_f)),
+    );
+    let t135_f = fma(t314, t412, fma(t293, t413, fma(t275, t414, -s3_3)));
+    let t136_f = fma(t350, t409, fma(t338, t410, fma(t326, t411, t135_f)));
+    let t137_f = fma(
+        t381 * t412,
+        t472,
+        fma(t380 * t413, t473, fma(t379 * t414, t474, t136_f)),
+    );
+    let t138_f = fma(t317, t412, fma(t294, t413, fma(t278, t414, -s3_4)));
+    let t139_f = fma(t351, t409, fma(t339, t410, fma(t327, t411, t138_f)));
+    let t140_f = fma(
+        t381 * t412,
+        t482,
+        fma(t380 * t413, t483, fma(t379 * t414, t484, t139_f)),
+    );
+    let t141_f = fma(t318, t412, fma(t301, t413, fma(t280, t414, -s3_5)));
+    let t142_f = fma(t352, t409, fma(dq6 * t340, t410, fma(t328, t411, t141_f)));
+    let t143_f = fma(
+        t381 * t412,
+        t492,
+        fma(t380 * t413, t493, fma(t379 * t414, t494, t142_f)),
+    );
+    let t144_f = fma(t319, t412, fma(t306, t413, fma(t281, t414, -s3_6)));
+    let t145_f = fma(t379 * t414, t504, fma(t341, t410, fma(t329, t411, t144_f)));
+    let t146_f = fma(
+        t382 * t411,
+        t501,
+        fma(t381 * t412, t502, fma(t380 * t413, t503, t145_f)),
+    );
+    let t147_f = fma(
+        t381 * t422,
+        t422,
+        fma(t380 * t423, t423, fma(t379 * t424, t424, -p.q_weight[3])),
+    );
+    let t148_f = fma(
+        t382 * t421,
+        t431,
+        fma(t381 * t422, t432, fma(t380 * t423, t433, t379 * t424 * t434)),
+    );
+    let t149_f = fma(
+        t382 * t421,
+        t441,
+        fma(t381 * t422, t442, fma(t380 * t423, t443, t379 * t424 * t444)),
+    );
+    let t150_f = fma(t311, t422, fma(t286, t423, fma(t266, t424, -s1_4)));
+    let t151_f = fma(t346, t419, fma(t334, t420, fma(t324, t421, t150_f)));
+    let t152_f = fma(
+        t381 * t422,
+        t452,
+        fma(t380 * t423, t453, fma(t379 * t424, t454, t151_f)),
+    );
+    let t153_f = fma(t313, t422, fma(t290, t423, fma(t271, t424, -s2_4)));
+    let t154_f = fma(t349, t419, fma(t337, t420, fma(t325, t421, t153_f)));
+    let t155_f = fma(
+        t381 * t422,
+        t462,
+        fma(t380 * t423, t463, fma(t379 * t424, t464, t154_f)),
+    );
+    let t156_f = fma(t314, t422, fma(t293, t423, fma(t275, t424, -s3_4)));
+    let t157_f = fma(t350, t419, fma(t338, t420, fma(t326, t421, t156_f)));
+    let t158_f = fma(
+        t381 * t422,
+        t472,
+        fma(t380 * t423, t473, fma(t379 * t424, t474, t157_f)),
+    );
+    let t159_f = fma(t317, t422, fma(t294, t423, fma(t278, t424, -s4_4)));
+    let t160_f = fma(t351, t419, fma(t339, t420, fma(t327, t421, t159_f)));
+    let t161_f = fma(
+        t381 * t422,
+        t482,
+        fma(t380 * t423, t483, fma(t379 * t424, t484, t160_f)),
+    );
+    let t162_f = fma(t318, t422, fma(t301, t423, fma(t280, t424, -s4_5)));
+    let t163_f = fma(t352, t419, fma(dq6 * t340, t420, fma(t328, t421, t162_f)));
+    let t164_f = fma(
+        t381 * t422,
+        t492,
+        fma(t380 * t423, t493, fma(t379 * t424, t494, t163_f)),
+    );
+    let t165_f = fma(t319, t422, fma(t306, t423, fma(t281, t424, -s4_6)));
+    let t166_f = fma(t379 * t424, t504, fma(t341, t420, fma(t329, t421, t165_f)));
+    let t167_f = fma(
+        t382 * t421,
+        t501,
+        fma(t381 * t422, t502, fma(t380 * t423, t503, t166_f)),
+    );
+    let t168_f = fma(
+        t381 * t432,
+        t432,
+        fma(t380 * t433, t433, fma(t379 * t434, t434, -p.q_weight[4])),
+    );
+    let t169_f = fma(
+        t382 * t431,
+        t441,
+        fma(t381 * t432, t442, fma(t380 * t433, t443, t379 * t434 * t444)),
+    );
+    let t170_f = fma(t311, t432, fma(t286, t433, fma(t266, t434, -s1_5)));
+    let t171_f = fma(t346, t429, fma(t334, t430, fma(t324, t431, t170_f)));
+    let t172_f = fma(
+        t381 * t432,
+        t452,
+        fma(t380 * t433, t453, fma(t379 * t434, t454, t171_f)),
+    );
+    let t173_f = fma(t313, t432, fma(t290, t433, fma(t271, t434, -s2_5)));
+    let t174_f = fma(t349, t429, fma(t337, t430, fma(t325, t431, t173_f)));
+    let t175_f = fma(
+        t381 * t432,
+        t462,
+        fma(t380 * t433, t463, fma(t379 * t434, t464, t174_f)),
+    );
+    let t176_f = fma(t314, t432, fma(t293, t433, fma(t275, t434, -s3_5)));
+    let t177_f = fma(t350, t429, fma(t338, t430, fma(t326, t431, t176_f)));
+    let t178_f = fma(
+        t381 * t432,
+        t472,
+        fma(t380 * t433, t473, fma(t379 * t434, t474, t177_f)),
+    );
+    let t179_f = fma(t317, t432, fma(t294, t433, fma(t278, t434, -s4_5)));
+    let t180_f = fma(t351, t429, fma(t339, t430, fma(t327, t431, t179_f)));
+    let t181_f = fma(
+        t381 * t432,
+        t482,
+        fma(t380 * t433, t483, fma(t379 * t434, t484, t180_f)),
+    );
+    let t182_f = fma(t318, t432, fma(t301, t433, fma(t280, t434, -s5_5)));
+    let t183_f = fma(t352, t429, fma(dq6 * t340, t430, fma(t328, t431, t182_f)));
+    let t184_f = fma(
+        t381 * t432,
+        t492,
+        fma(t380 * t433, t493, fma(t379 * t434, t494, t183_f)),
+    );
+    let t185_f = fma(t319, t432, fma(t306, t433, fma(t281, t434, -s5_6)));
+    let t186_f = fma(t379 * t434, t504, fma(t341, t430, fma(t329, t431, t185_f)));
+    let t187_f = fma(
+        t382 * t431,
+        t501,
+        fma(t381 * t432, t502, fma(t380 * t433, t503, t186_f)),
+    );
+    let t188_f = fma(
+        t381 * t442,
+        t442,
+        fma(t380 * t443, t443, fma(t379 * t444, t444, -p.q_weight[5])),
+    );
+    let t189_f = fma(t311, t442, fma(t286, t443, fma(t266, t444, -s1_6)));
+    let t190_f = fma(t346, t439, fma(t334, t440, fma(t324, t441, t189_f)));
+    let t191_f = fma(
+        t381 * t442,
+        t452,
+        fma(t380 * t443, t453, fma(t379 * t444, t454, t190_f)),
+    );
+    let t192_f = fma(t313, t442, fma(t290, t443, fma(t271, t444, -s2_6)));
+    let t193_f = fma(t349, t439, fma(t337, t440, fma(t325, t441, t192_f)));
+    let t194_f = fma(
+        t381 * t442,
+        t462,
+        fma(t380 * t443, t463, fma(t379 * t444, t464, t193_f)),
+    );
+    let t195_f = fma(t314, t442, fma(t293, t443, fma(t275, t444, -s3_6)));
+    let t196_f = fma(t350, t439, fma(t338, t440, fma(t326, t441, t195_f)));
+    let t197_f = fma(
+        t381 * t442,
+        t472,
+        fma(t380 * t443, t473, fma(t379 * t444, t474, t196_f)),
+    );
+    let t198_f = fma(t317, t442, fma(t294, t443, fma(t278, t444, -s4_6)));
+    let t199_f = fma(t351, t439, fma(t339, t440, fma(t327, t441, t198_f)));
+    let t200_f = fma(
+        t381 * t442,
+        t482,
+        fma(t380 * t443, t483, fma(t379 * t444, t484, t199_f)),
+    );
+    let t201_f = fma(t318, t442, fma(t301, t443, fma(t280, t444, -s5_6)));
+    let t202_f = fma(t352, t439, fma(dq6 * t340, t440, fma(t328, t441, t201_f)));
+    let t203_f = fma(
+        t381 * t442,
+        t492,
+        fma(t380 * t443, t493, fma(t379 * t444, t494, t202_f)),
+    );
+    let t204_f = fma(t319, t442, fma(t306, t443, fma(t281, t444, -s6_6)));
+    let t205_f = fma(t379 * t444, t504, fma(t341, t440, fma(t329, t441, t204_f)));
+    let t206_f = fma(
+        t382 * t441,
+        t501,
+        fma(t381 * t442, t502, fma(t380 * t443, t503, t205_f)),
+    );
+    let t207_f = fma(
+        2.0 * t311,
+        t452,
+        fma(2.0 * t286, t453, fma(-2.0, s1_7, 2.0 * t266 * t454) - p.q_weight[6]),
+    );
+    let t208_f = fma(
+        2.0 * t346,
+        t449,
+        fma(2.0 * t334, t450, fma(2.0 * t324, t451, t207_f)),
+    );
+    let t209_f = fma(
+        t381 * t452,
+        t452,
+        fma(t380 * t453, t453, fma(t379 * t454, t454, t208_f)),
+    );
+    let t210_f = fma(t313, t452, fma(t290, t453, fma(t271, t454, -s1_8) - s2_7));
+    let t211_f = fma(t349, t449, fma(t337, t450, fma(t325, t451, t210_f)));
+    let t212_f = fma(t311, t462, fma(t286, t463, fma(t266, t464, t211_f)));
+    let t213_f = fma(t346, t459, fma(t334, t460, fma(t324, t461, t212_f)));
+    let t214_f = fma(
+        t381 * t452,
+        t462,
+        fma(t380 * t453, t463, fma(t379 * t454, t464, t213_f)),
+    );
+    let t215_f = fma(t314, t452, fma(t293, t453, fma(t275, t454, -s1_9) - s3_7));
+    let t216_f = fma(t350, t449, fma(t338, t450, fma(t326, t451, t215_f)));
+    let t217_f = fma(t311, t472, fma(t286, t473, fma(t266, t474, t216_f)));
+    let t218_f = fma(t346, t469, fma(t334, t470, fma(t324, t471, t217_f)));
+    let t219_f = fma(
+        t381 * t452,
+        t472,
+        fma(t380 * t453, t473, fma(t379 * t454, t474, t218_f)),
+    );
+    let t220_f = fma(t317, t452, fma(t294, t453, fma(t278, t454, -s1_10) - s4_7));
+    let t221_f = fma(t351, t449, fma(t339, t450, fma(t327, t451, t220_f)));
+    let t222_f = fma(t311, t482, fma(t286, t483, fma(t266, t484, t221_f)));
+    let t223_f = fma(t346, t479, fma(t334, t480, fma(t324, t481, t222_f)));
+    let t224_f = fma(
+        t381 * t452,
+        t482,
+        fma(t380 * t453, t483, fma(t379 * t454, t484, t223_f)),
+    );
+    let t225_f = fma(t318, t452, fma(t301, t453, fma(t280, t454, -s1_11) - s5_7));
+    let t226_f = fma(t352, t449, fma(dq6 * t340, t450, fma(t328, t451, t225_f)));
+    let t227_f = fma(t311, t492, fma(t286, t493, fma(t266, t494, t226_f)));
+    let t228_f = fma(t346, t489, fma(t334, t490, fma(t324, t491, t227_f)));
+    let t229_f = fma(
+        t381 * t452,
+        t492,
+        fma(t380 * t453, t493, fma(t379 * t454, t494, t228_f)),
+    );
+    let t230_f = fma(t319, t452, fma(t306, t453, fma(t281, t454, -s1_12) - s6_7));
+    let t231_f = fma(t266, t504, fma(t341, t450, fma(t329, t451, t230_f)));
+    let t232_f = fma(t324, t501, fma(t311, t502, fma(t286, t503, t231_f)));
+    let t233_f = fma(t379 * t454, t504, fma(t346, t499, fma(t334, t500, t232_f)));
+    let t234_f = fma(
+        t382 * t451,
+        t501,
+        fma(t381 * t452, t502, fma(t380 * t453, t503, t233_f)),
+    );
+    let t235_f = fma(
+        2.0 * t313,
+        t462,
+        fma(2.0 * t290, t463, fma(-2.0, s2_8, 2.0 * t271 * t464) - p.q_weight[7]),
+    );
+    let t236_f = fma(
+        2.0 * t349,
+        t459,
+        fma(2.0 * t337, t460, fma(2.0 * t325, t461, t235_f)),
+    );
+    let t237_f = fma(
+        t381 * t462,
+        t462,
+        fma(t380 * t463, t463, fma(t379 * t464, t464, t236_f)),
+    );
+    let t238_f = fma(t314, t462, fma(t293, t463, fma(t275, t464, -s2_9) - s3_8));
+    let t239_f = fma(t350, t459, fma(t338, t460, fma(t326, t461, t238_f)));
+    let t240_f = fma(t313, t472, fma(t290, t473, fma(t271, t474, t239_f)));
+    let t241_f = fma(t349, t469, fma(t337, t470, fma(t325, t471, t240_f)));
+    let t242_f = fma(
+        t381 * t462,
+        t472,
+        fma(t380 * t463, t473, fma(t379 * t464, t474, t241_f)),
+    );
+    let t243_f = fma(t317, t462, fma(t294, t463, fma(t278, t464, -s2_10) - s4_8));
+    let t244_f = fma(t351, t459, fma(t339, t460, fma(t327, t461, t243_f)));
+    let t245_f = fma(t313, t482, fma(t290, t483, fma(t271, t484, t244_f)));
+    let t246_f = fma(t349, t479, fma(t337, t480, fma(t325, t481, t245_f)));
+    let t247_f = fma(
+        t381 * t462,
+        t482,
+        fma(t380 * t463, t483, fma(t379 * t464, t484, t246_f)),
+    );
+    let t248_f = fma(t318, t462, fma(t301, t463, fma(t280, t464, -s2_11) - s5_8));
+    let t249_f = fma(t352, t459, fma(dq6 * t340, t460, fma(t328, t461, t248_f)));
+    let t250_f = fma(t313, t492, fma(t290, t493, fma(t271, t494, t249_f)));
+    let t251_f = fma(t349, t489, fma(t337, t490, fma(t325, t491, t250_f)));
+    let t252_f = fma(
+        t381 * t462,
+        t492,
+        fma(t380 * t463, t493, fma(t379 * t464, t494, t251_f)),
+    );
+    let t253_f = fma(t319, t462, fma(t306, t463, fma(t281, t464, -s2_12) - s6_8));
+    let t254_f = fma(t271, t504, fma(t341, t460, fma(t329, t461, t253_f)));
+    let t255_f = fma(t325, t501, fma(t313, t502, fma(t290, t503, t254_f)));
+    let t256_f = fma(t379 * t464, t504, fma(t349, t499, fma(t337, t500, t255_f)));
+    let t257_f = fma(
+        t382 * t461,
+        t501,
+        fma(t381 * t462, t502, fma(t380 * t463, t503, t256_f)),
+    );
+    let t258_f = fma(
+        2.0 * t314,
+        t472,
+        fma(2.0 * t293, t473, fma(-2.0, s3_9, 2.0 * t275 * t474) - p.q_weight[8]),
+    );
+    let t259_f = fma(
+        2.0 * t350,
+        t469,
+        fma(2.0 * t338, t470, fma(2.0 * t326, t471, t258_f)),
+    );
+    let t260_f = fma(
+        t381 * t472,
+        t472,
+        fma(t380 * t473, t473, fma(t379 * t474, t474, t259_f)),
+    );
+    let t261_f = fma(t317, t472, fma(t294, t473, fma(t278, t474, -s3_10) - s4_9));
+    let t262_f = fma(t351, t469, fma(t339, t470, fma(t327, t471, t261_f)));
+    let t263_f = fma(t314, t482, fma(t293, t483, fma(t275, t484, t262_f)));
+    let t264_f = fma(t350, t479, fma(t338, t480, fma(t326, t481, t263_f)));
+    let t265_f = fma(
+        t381 * t472,
+        t482,
+        fma(t380 * t473, t483, fma(t379 * t474, t484, t264_f)),
+    );
+    let t266_f = fma(t318, t472, fma(t301, t473, fma(t280, t474, -s3_11) - s5_9));
+    let t267_f = fma(t352, t469, fma(dq6 * t340, t470, fma(t328, t471, t266_f)));
+    let t268_f = fma(t314, t492, fma(t293, t493, fma(t275, t494, t267_f)));
+    let t269_f = fma(t350, t489, fma(t338, t490, fma(t326, t491, t268_f)));
+    let t270_f = fma(
+        t381 * t472,
+        t492,
+        fma(t380 * t473, t493, fma(t379 * t474, t494, t269_f)),
+    );
+    let t271_f = fma(t319, t472, fma(t306, t473, fma(t281, t474, -s3_12) - s6_9));
+    let t272_f = fma(t275, t504, fma(t341, t470, fma(t329, t471, t271_f)));
+    let t273_f = fma(t326, t501, fma(t314, t502, fma(t293, t503, t272_f)));
+    let t274_f = fma(t379 * t474, t504, fma(t350, t499, fma(t338, t500, t273_f)));
+    let t275_f = fma(
+        t382 * t471,
+        t501,
+        fma(t381 * t472, t502, fma(t380 * t473, t503, t274_f)),
+    );
+    let t276_f = fma(
+        2.0 * t317,
+        t482,
+        fma(2.0 * t294, t483, fma(-2.0, s4_10, 2.0 * t278 * t484) - p.q_weight[9]),
+    );
+    let t277_f = fma(
+        2.0 * t351,
+        t479,
+        fma(2.0 * t339, t480, fma(2.0 * t327, t481, t276_f)),
+    );
+    let t278_f = fma(
+        t381 * t482,
+        t482,
+        fma(t380 * t483, t483, fma(t379 * t484, t484, t277_f)),
+    );
+    let t279_f = fma(t318, t482, fma(t301, t483, fma(t280, t484, -s4_11) - s5_10));
+    let t280_f = fma(t352, t479, fma(dq6 * t340, t480, fma(t328, t481, t279_f)));
+    let t281_f = fma(t317, t492, fma(t294, t493, fma(t278, t494, t280_f)));
+    let t282_f = fma(t351, t489, fma(t339, t490, fma(t327, t491, t281_f)));
+    let t283_f = fma(
+        t381 * t482,
+        t492,
+        fma(t380 * t483, t493, fma(t379 * t484, t494, t282_f)),
+    );
+    let t284_f = fma(t319, t482, fma(t306, t483, fma(t281, t484, -s4_12) - s6_10));
+    let t285_f = fma(t278, t504, fma(t341, t480, fma(t329, t481, t284_f)));
+    let t286_f = fma(t327, t501, fma(t317, t502, fma(t294, t503, t285_f)));
+    let t287_f = fma(t379 * t484, t504, fma(t351, t499, fma(t339, t500, t286_f)));
+    let t288_f = fma(
+        t382 * t481,
+        t501,
+        fma(t381 * t482, t502, fma(t380 * t483, t503, t287_f)),
+    );
+    let t289_f = fma(
+        2.0 * t318,
+        t492,
+        fma(2.0 * t301, t493, fma(-2.0, s5_11, 2.0 * t280 * t494) - p.q_weight[10]),
+    );
+    let t290_f = fma(
+        2.0 * t352,
+        t489,
+        fma(2.0 * dq6 * t340, t490, fma(2.0 * t328, t491, t289_f)),
+    );
+    let t291_f = fma(
+        t381 * t492,
+        t492,
+        fma(t380 * t493, t493, fma(t379 * t494, t494, t290_f)),
+    );
+    let t292_f = fma(t319, t492, fma(t306, t493, fma(t281, t494, -s5_12) - s6_11));
+    let t293_f = fma(t280, t504, fma(t341, t490, fma(t329, t491, t292_f)));
+    let t294_f = fma(t328, t501, fma(t318, t502, fma(t301, t503, t293_f)));
+    let t295_f = fma(t379 * t494, t504, fma(t352, t499, fma(dq6 * t340, t500, t294_f)));
+    let t296_f = fma(
+        t382 * t491,
+        t501,
+        fma(t381 * t492, t502, fma(t380 * t493, t503, t295_f)),
+    );
+    let t297_f = fma(
+        2.0 * t319,
+        t502,
+        fma(2.0 * t306, t503, fma(-2.0, s6_12, 2.0 * t281 * t504) - p.q_weight[11]),
+    );
+    let t298_f = fma(
+        t379 * t504,
+        t504,
+        fma(2.0 * t341, t500, fma(2.0 * t329, t501, t297_f)),
+    );
+    let t299_f = fma(
+        t382 * t501,
+        t501,
+        fma(t381 * t502, t502, fma(t380 * t503, t503, t298_f)),
+    );
     [
-        t379 * t394 * t394 - p.q_weight[0] + t380 * t393 * t393 + t381 * t392 * t392
-            + t382 * t391 * t391 + t383 * t390 * t390 + t384 * t389 * t389,
-        t379 * t394 * t404 + t380 * t393 * t403 + t381 * t392 * t402 + t382 * t391 * t401
-            + t383 * t390 * t400 + t384 * t389 * t399,
-        t379 * t394 * t414 + t380 * t393 * t413 + t381 * t392 * t412 + t382 * t391 * t411
-            + t383 * t390 * t410 + t384 * t389 * t409,
-        t379 * t394 * t424 + t380 * t393 * t423 + t381 * t392 * t422 + t382 * t391 * t421
-            + t383 * t390 * t420 + t384 * t389 * t419,
-        t379 * t394 * t434 + t380 * t393 * t433 + t381 * t392 * t432 + t382 * t391 * t431
-            + t383 * t390 * t430 + t384 * t389 * t429,
-        t379 * t394 * t444 + t380 * t393 * t443 + t381 * t392 * t442 + t382 * t391 * t441
-            + t383 * t390 * t440 + t384 * t389 * t439,
-        t266 * t394 - s1_1 + t286 * t393 + t311 * t392 + t324 * t391 + t334 * t390
-            + t346 * t389 + t379 * t394 * t454 + t380 * t393 * t453 + t381 * t392 * t452
-            + t382 * t391 * t451 + t383 * t390 * t450 + t384 * t389 * t449,
-        t271 * t394 - s1_2 + t290 * t393 + t313 * t392 + t325 * t391 + t337 * t390
-            + t349 * t389 + t379 * t394 * t464 + t380 * t393 * t463 + t381 * t392 * t462
-            + t382 * t391 * t461 + t383 * t390 * t460 + t384 * t389 * t459,
-        t275 * t394 - s1_3 + t293 * t393 + t314 * t392 + t326 * t391 + t338 * t390
-            + t350 * t389 + t379 * t394 * t474 + t380 * t393 * t473 + t381 * t392 * t472
-            + t382 * t391 * t471 + t383 * t390 * t470 + t384 * t389 * t469,
-        t278 * t394 - s1_4 + t294 * t393 + t317 * t392 + t327 * t391 + t339 * t390
-            + t351 * t389 + t379 * t394 * t484 + t380 * t393 * t483 + t381 * t392 * t482
-            + t382 * t391 * t481 + t383 * t390 * t480 + t384 * t389 * t479,
-        t280 * t394 - s1_5 + t301 * t393 + t318 * t392 + t328 * t391 + dq6 * t340 * t390
-            + t352 * t389 + t379 * t394 * t494 + t380 * t393 * t493 + t381 * t392 * t492
-            + t382 * t391 * t491 + t383 * t390 * t490 + t384 * t389 * t489,
-        t281 * t394 - s1_6 + t306 * t393 + t319 * t392 + t329 * t391 + t341 * t390
-            + t379 * t394 * t504 + t380 * t393 * t503 + t381 * t392 * t502
-            + t382 * t391 * t501 + t383 * t390 * t500 + t384 * t389 * t499,
-        t379 * t404 * t404 - p.q_weight[1] + t380 * t403 * t403 + t381 * t402 * t402
-            + t382 * t401 * t401 + t383 * t400 * t400 + t384 * t399 * t399,
-        t379 * t404 * t414 + t380 * t403 * t413 + t381 * t402 * t412 + t382 * t401 * t411
-            + t383 * t400 * t410 + t384 * t399 * t409,
-        t379 * t404 * t424 + t380 * t403 * t423 + t381 * t402 * t422 + t382 * t401 * t421
-            + t383 * t400 * t420 + t384 * t399 * t419,
-        t379 * t404 * t434 + t380 * t403 * t433 + t381 * t402 * t432 + t382 * t401 * t431
-            + t383 * t400 * t430 + t384 * t399 * t429,
-        t379 * t404 * t444 + t380 * t403 * t443 + t381 * t402 * t442 + t382 * t401 * t441
-            + t383 * t400 * t440 + t384 * t399 * t439,
-        t266 * t404 - s1_2 + t286 * t403 + t311 * t402 + t324 * t401 + t334 * t400
-            + t346 * t399 + t379 * t404 * t454 + t380 * t403 * t453 + t381 * t402 * t452
-            + t382 * t401 * t451 + t383 * t400 * t450 + t384 * t399 * t449,
-        t271 * t404 - s2_2 + t290 * t403 + t313 * t402 + t325 * t401 + t337 * t400
-            + t349 * t399 + t379 * t404 * t464 + t380 * t403 * t463 + t381 * t402 * t462
-            + t382 * t401 * t461 + t383 * t400 * t460 + t384 * t399 * t459,
-        t275 * t404 - s2_3 + t293 * t403 + t314 * t402 + t326 * t401 + t338 * t400
-            + t350 * t399 + t379 * t404 * t474 + t380 * t403 * t473 + t381 * t402 * t472
-            + t382 * t401 * t471 + t383 * t400 * t470 + t384 * t399 * t469,
-        t278 * t404 - s2_4 + t294 * t403 + t317 * t402 + t327 * t401 + t339 * t400
-            + t351 * t399 + t379 * t404 * t484 + t380 * t403 * t483 + t381 * t402 * t482
-            + t382 * t401 * t481 + t383 * t400 * t480 + t384 * t399 * t479,
-        t280 * t404 - s2_5 + t301 * t403 + t318 * t402 + t328 * t401 + dq6 * t340 * t400
-            + t352 * t399 + t379 * t404 * t494 + t380 * t403 * t493 + t381 * t402 * t492
-            + t382 * t401 * t491 + t383 * t400 * t490 + t384 * t399 * t489,
-        t281 * t404 - s2_6 + t306 * t403 + t319 * t402 + t329 * t401 + t341 * t400
-            + t379 * t404 * t504 + t380 * t403 * t503 + t381 * t402 * t502
-            + t382 * t401 * t501 + t383 * t400 * t500 + t384 * t399 * t499,
-        t379 * t414 * t414 - p.q_weight[2] + t380 * t413 * t413 + t381 * t412 * t412
-            + t382 * t411 * t411 + t383 * t410 * t410 + t384 * t409 * t409,
-        t379 * t414 * t424 + t380 * t413 * t423 + t381 * t412 * t422 + t382 * t411 * t421
-            + t383 * t410 * t420 + t384 * t409 * t419,
-        t379 * t414 * t434 + t380 * t413 * t433 + t381 * t412 * t432 + t382 * t411 * t431
-            + t383 * t410 * t430 + t384 * t409 * t429,
-        t379 * t414 * t444 + t380 * t413 * t443 + t381 * t412 * t442 + t382 * t411 * t441
-            + t383 * t410 * t440 + t384 * t409 * t439,
-        t266 * t414 - s1_3 + t286 * t413 + t311 * t412 + t324 * t411 + t334 * t410
-            + t346 * t409 + t379 * t414 * t454 + t380 * t413 * t453 + t381 * t412 * t452
-            + t382 * t411 * t451 + t383 * t410 * t450 + t384 * t409 * t449,
-        t271 * t414 - s2_3 + t290 * t413 + t313 * t412 + t325 * t411 + t337 * t410
-            + t349 * t409 + t379 * t414 * t464 + t380 * t413 * t463 + t381 * t412 * t462
-            + t382 * t411 * t461 + t383 * t410 * t460 + t384 * t409 * t459,
-        t275 * t414 - s3_3 + t293 * t413 + t314 * t412 + t326 * t411 + t338 * t410
-            + t350 * t409 + t379 * t414 * t474 + t380 * t413 * t473 + t381 * t412 * t472
-            + t382 * t411 * t471 + t383 * t410 * t470 + t384 * t409 * t469,
-        t278 * t414 - s3_4 + t294 * t413 + t317 * t412 + t327 * t411 + t339 * t410
-            + t351 * t409 + t379 * t414 * t484 + t380 * t413 * t483 + t381 * t412 * t482
-            + t382 * t411 * t481 + t383 * t410 * t480 + t384 * t409 * t479,
-        t280 * t414 - s3_5 + t301 * t413 + t318 * t412 + t328 * t411 + dq6 * t340 * t410
-            + t352 * t409 + t379 * t414 * t494 + t380 * t413 * t493 + t381 * t412 * t492
-            + t382 * t411 * t491 + t383 * t410 * t490 + t384 * t409 * t489,
-        t281 * t414 - s3_6 + t306 * t413 + t319 * t412 + t329 * t411 + t341 * t410
-            + t379 * t414 * t504 + t380 * t413 * t503 + t381 * t412 * t502
-            + t382 * t411 * t501 + t383 * t410 * t500 + t384 * t409 * t499,
-        t379 * t424 * t424 - p.q_weight[3] + t380 * t423 * t423 + t381 * t422 * t422
-            + t382 * t421 * t421 + t383 * t420 * t420 + t384 * t419 * t419,
-        t379 * t424 * t434 + t380 * t423 * t433 + t381 * t422 * t432 + t382 * t421 * t431
-            + t383 * t420 * t430 + t384 * t419 * t429,
-        t379 * t424 * t444 + t380 * t423 * t443 + t381 * t422 * t442 + t382 * t421 * t441
-            + t383 * t420 * t440 + t384 * t419 * t439,
-        t266 * t424 - s1_4 + t286 * t423 + t311 * t422 + t324 * t421 + t334 * t420
-            + t346 * t419 + t379 * t424 * t454 + t380 * t423 * t453 + t381 * t422 * t452
-            + t382 * t421 * t451 + t383 * t420 * t450 + t384 * t419 * t449,
-        t271 * t424 - s2_4 + t290 * t423 + t313 * t422 + t325 * t421 + t337 * t420
-            + t349 * t419 + t379 * t424 * t464 + t380 * t423 * t463 + t381 * t422 * t462
-            + t382 * t421 * t461 + t383 * t420 * t460 + t384 * t419 * t459,
-        t275 * t424 - s3_4 + t293 * t423 + t314 * t422 + t326 * t421 + t338 * t420
-            + t350 * t419 + t379 * t424 * t474 + t380 * t423 * t473 + t381 * t422 * t472
-            + t382 * t421 * t471 + t383 * t420 * t470 + t384 * t419 * t469,
-        t278 * t424 - s4_4 + t294 * t423 + t317 * t422 + t327 * t421 + t339 * t420
-            + t351 * t419 + t379 * t424 * t484 + t380 * t423 * t483 + t381 * t422 * t482
-            + t382 * t421 * t481 + t383 * t420 * t480 + t384 * t419 * t479,
-        t280 * t424 - s4_5 + t301 * t423 + t318 * t422 + t328 * t421 + dq6 * t340 * t420
-            + t352 * t419 + t379 * t424 * t494 + t380 * t423 * t493 + t381 * t422 * t492
-            + t382 * t421 * t491 + t383 * t420 * t490 + t384 * t419 * t489,
-        t281 * t424 - s4_6 + t306 * t423 + t319 * t422 + t329 * t421 + t341 * t420
-            + t379 * t424 * t504 + t380 * t423 * t503 + t381 * t422 * t502
-            + t382 * t421 * t501 + t383 * t420 * t500 + t384 * t419 * t499,
-        t379 * t434 * t434 - p.q_weight[4] + t380 * t433 * t433 + t381 * t432 * t432
-            + t382 * t431 * t431 + t383 * t430 * t430 + t384 * t429 * t429,
-        t379 * t434 * t444 + t380 * t433 * t443 + t381 * t432 * t442 + t382 * t431 * t441
-            + t383 * t430 * t440 + t384 * t429 * t439,
-        t266 * t434 - s1_5 + t286 * t433 + t311 * t432 + t324 * t431 + t334 * t430
-            + t346 * t429 + t379 * t434 * t454 + t380 * t433 * t453 + t381 * t432 * t452
-            + t382 * t431 * t451 + t383 * t430 * t450 + t384 * t429 * t449,
-        t271 * t434 - s2_5 + t290 * t433 + t313 * t432 + t325 * t431 + t337 * t430
-            + t349 * t429 + t379 * t434 * t464 + t380 * t433 * t463 + t381 * t432 * t462
-            + t382 * t431 * t461 + t383 * t430 * t460 + t384 * t429 * t459,
-        t275 * t434 - s3_5 + t293 * t433 + t314 * t432 + t326 * t431 + t338 * t430
-            + t350 * t429 + t379 * t434 * t474 + t380 * t433 * t473 + t381 * t432 * t472
-            + t382 * t431 * t471 + t383 * t430 * t470 + t384 * t429 * t469,
-        t278 * t434 - s4_5 + t294 * t433 + t317 * t432 + t327 * t431 + t339 * t430
-            + t351 * t429 + t379 * t434 * t484 + t380 * t433 * t483 + t381 * t432 * t482
-            + t382 * t431 * t481 + t383 * t430 * t480 + t384 * t429 * t479,
-        t280 * t434 - s5_5 + t301 * t433 + t318 * t432 + t328 * t431 + dq6 * t340 * t430
-            + t352 * t429 + t379 * t434 * t494 + t380 * t433 * t493 + t381 * t432 * t492
-            + t382 * t431 * t491 + t383 * t430 * t490 + t384 * t429 * t489,
-        t281 * t434 - s5_6 + t306 * t433 + t319 * t432 + t329 * t431 + t341 * t430
-            + t379 * t434 * t504 + t380 * t433 * t503 + t381 * t432 * t502
-            + t382 * t431 * t501 + t383 * t430 * t500 + t384 * t429 * t499,
-        t379 * t444 * t444 - p.q_weight[5] + t380 * t443 * t443 + t381 * t442 * t442
-            + t382 * t441 * t441 + t383 * t440 * t440 + t384 * t439 * t439,
-        t266 * t444 - s1_6 + t286 * t443 + t311 * t442 + t324 * t441 + t334 * t440
-            + t346 * t439 + t379 * t444 * t454 + t380 * t443 * t453 + t381 * t442 * t452
-            + t382 * t441 * t451 + t383 * t440 * t450 + t384 * t439 * t449,
-        t271 * t444 - s2_6 + t290 * t443 + t313 * t442 + t325 * t441 + t337 * t440
-            + t349 * t439 + t379 * t444 * t464 + t380 * t443 * t463 + t381 * t442 * t462
-            + t382 * t441 * t461 + t383 * t440 * t460 + t384 * t439 * t459,
-        t275 * t444 - s3_6 + t293 * t443 + t314 * t442 + t326 * t441 + t338 * t440
-            + t350 * t439 + t379 * t444 * t474 + t380 * t443 * t473 + t381 * t442 * t472
-            + t382 * t441 * t471 + t383 * t440 * t470 + t384 * t439 * t469,
-        t278 * t444 - s4_6 + t294 * t443 + t317 * t442 + t327 * t441 + t339 * t440
-            + t351 * t439 + t379 * t444 * t484 + t380 * t443 * t483 + t381 * t442 * t482
-            + t382 * t441 * t481 + t383 * t440 * t480 + t384 * t439 * t479,
-        t280 * t444 - s5_6 + t301 * t443 + t318 * t442 + t328 * t441 + dq6 * t340 * t440
-            + t352 * t439 + t379 * t444 * t494 + t380 * t443 * t493 + t381 * t442 * t492
-            + t382 * t441 * t491 + t383 * t440 * t490 + t384 * t439 * t489,
-        t281 * t444 - s6_6 + t306 * t443 + t319 * t442 + t329 * t441 + t341 * t440
-            + t379 * t444 * t504 + t380 * t443 * t503 + t381 * t442 * t502
-            + t382 * t441 * t501 + t383 * t440 * t500 + t384 * t439 * t499,
-        2.0 * t266 * t454 - 2.0 * s1_7 - p.q_weight[6] + 2.0 * t286 * t453
-            + 2.0 * t311 * t452 + 2.0 * t324 * t451 + 2.0 * t334 * t450
-            + 2.0 * t346 * t449 + t379 * t454 * t454 + t380 * t453 * t453
-            + t381 * t452 * t452 + t382 * t451 * t451 + t383 * t450 * t450
-            + t384 * t449 * t449,
-        t271 * t454 - s1_8 - s2_7 + t290 * t453 + t313 * t452 + t325 * t451 + t337 * t450
-            + t349 * t449 + t266 * t464 + t286 * t463 + t311 * t462 + t324 * t461
-            + t334 * t460 + t346 * t459 + t379 * t454 * t464 + t380 * t453 * t463
-            + t381 * t452 * t462 + t382 * t451 * t461 + t383 * t450 * t460
-            + t384 * t449 * t459,
-        t275 * t454 - s1_9 - s3_7 + t293 * t453 + t314 * t452 + t326 * t451 + t338 * t450
-            + t350 * t449 + t266 * t474 + t286 * t473 + t311 * t472 + t324 * t471
-            + t334 * t470 + t346 * t469 + t379 * t454 * t474 + t380 * t453 * t473
-            + t381 * t452 * t472 + t382 * t451 * t471 + t383 * t450 * t470
-            + t384 * t449 * t469,
-        t278 * t454 - s1_10 - s4_7 + t294 * t453 + t317 * t452 + t327 * t451
-            + t339 * t450 + t351 * t449 + t266 * t484 + t286 * t483 + t311 * t482
-            + t324 * t481 + t334 * t480 + t346 * t479 + t379 * t454 * t484
-            + t380 * t453 * t483 + t381 * t452 * t482 + t382 * t451 * t481
-            + t383 * t450 * t480 + t384 * t449 * t479,
-        t280 * t454 - s1_11 - s5_7 + t301 * t453 + t318 * t452 + t328 * t451
-            + dq6 * t340 * t450 + t352 * t449 + t266 * t494 + t286 * t493 + t311 * t492
-            + t324 * t491 + t334 * t490 + t346 * t489 + t379 * t454 * t494
-            + t380 * t453 * t493 + t381 * t452 * t492 + t382 * t451 * t491
-            + t383 * t450 * t490 + t384 * t449 * t489,
-        t281 * t454 - s1_12 - s6_7 + t306 * t453 + t319 * t452 + t329 * t451
-            + t341 * t450 + t266 * t504 + t286 * t503 + t311 * t502 + t324 * t501
-            + t334 * t500 + t346 * t499 + t379 * t454 * t504 + t380 * t453 * t503
-            + t381 * t452 * t502 + t382 * t451 * t501 + t383 * t450 * t500
-            + t384 * t449 * t499,
-        2.0 * t271 * t464 - 2.0 * s2_8 - p.q_weight[7] + 2.0 * t290 * t463
-            + 2.0 * t313 * t462 + 2.0 * t325 * t461 + 2.0 * t337 * t460
-            + 2.0 * t349 * t459 + t379 * t464 * t464 + t380 * t463 * t463
-            + t381 * t462 * t462 + t382 * t461 * t461 + t383 * t460 * t460
-            + t384 * t459 * t459,
-        t275 * t464 - s2_9 - s3_8 + t293 * t463 + t314 * t462 + t326 * t461 + t338 * t460
-            + t350 * t459 + t271 * t474 + t290 * t473 + t313 * t472 + t325 * t471
-            + t337 * t470 + t349 * t469 + t379 * t464 * t474 + t380 * t463 * t473
-            + t381 * t462 * t472 + t382 * t461 * t471 + t383 * t460 * t470
-            + t384 * t459 * t469,
-        t278 * t464 - s2_10 - s4_8 + t294 * t463 + t317 * t462 + t327 * t461
-            + t339 * t460 + t351 * t459 + t271 * t484 + t290 * t483 + t313 * t482
-            + t325 * t481 + t337 * t480 + t349 * t479 + t379 * t464 * t484
-            + t380 * t463 * t483 + t381 * t462 * t482 + t382 * t461 * t481
-            + t383 * t460 * t480 + t384 * t459 * t479,
-        t280 * t464 - s2_11 - s5_8 + t301 * t463 + t318 * t462 + t328 * t461
-            + dq6 * t340 * t460 + t352 * t459 + t271 * t494 + t290 * t493 + t313 * t492
-            + t325 * t491 + t337 * t490 + t349 * t489 + t379 * t464 * t494
-            + t380 * t463 * t493 + t381 * t462 * t492 + t382 * t461 * t491
-            + t383 * t460 * t490 + t384 * t459 * t489,
-        t281 * t464 - s2_12 - s6_8 + t306 * t463 + t319 * t462 + t329 * t461
-            + t341 * t460 + t271 * t504 + t290 * t503 + t313 * t502 + t325 * t501
-            + t337 * t500 + t349 * t499 + t379 * t464 * t504 + t380 * t463 * t503
-            + t381 * t462 * t502 + t382 * t461 * t501 + t383 * t460 * t500
-            + t384 * t459 * t499,
-        2.0 * t275 * t474 - 2.0 * s3_9 - p.q_weight[8] + 2.0 * t293 * t473
-            + 2.0 * t314 * t472 + 2.0 * t326 * t471 + 2.0 * t338 * t470
-            + 2.0 * t350 * t469 + t379 * t474 * t474 + t380 * t473 * t473
-            + t381 * t472 * t472 + t382 * t471 * t471 + t383 * t470 * t470
-            + t384 * t469 * t469,
-        t278 * t474 - s3_10 - s4_9 + t294 * t473 + t317 * t472 + t327 * t471
-            + t339 * t470 + t351 * t469 + t275 * t484 + t293 * t483 + t314 * t482
-            + t326 * t481 + t338 * t480 + t350 * t479 + t379 * t474 * t484
-            + t380 * t473 * t483 + t381 * t472 * t482 + t382 * t471 * t481
-            + t383 * t470 * t480 + t384 * t469 * t479,
-        t280 * t474 - s3_11 - s5_9 + t301 * t473 + t318 * t472 + t328 * t471
-            + dq6 * t340 * t470 + t352 * t469 + t275 * t494 + t293 * t493 + t314 * t492
-            + t326 * t491 + t338 * t490 + t350 * t489 + t379 * t474 * t494
-            + t380 * t473 * t493 + t381 * t472 * t492 + t382 * t471 * t491
-            + t383 * t470 * t490 + t384 * t469 * t489,
-        t281 * t474 - s3_12 - s6_9 + t306 * t473 + t319 * t472 + t329 * t471
-            + t341 * t470 + t275 * t504 + t293 * t503 + t314 * t502 + t326 * t501
-            + t338 * t500 + t350 * t499 + t379 * t474 * t504 + t380 * t473 * t503
-            + t381 * t472 * t502 + t382 * t471 * t501 + t383 * t470 * t500
-            + t384 * t469 * t499,
-        2.0 * t278 * t484 - 2.0 * s4_10 - p.q_weight[9] + 2.0 * t294 * t483
-            + 2.0 * t317 * t482 + 2.0 * t327 * t481 + 2.0 * t339 * t480
-            + 2.0 * t351 * t479 + t379 * t484 * t484 + t380 * t483 * t483
-            + t381 * t482 * t482 + t382 * t481 * t481 + t383 * t480 * t480
-            + t384 * t479 * t479,
-        t280 * t484 - s4_11 - s5_10 + t301 * t483 + t318 * t482 + t328 * t481
-            + dq6 * t340 * t480 + t352 * t479 + t278 * t494 + t294 * t493 + t317 * t492
-            + t327 * t491 + t339 * t490 + t351 * t489 + t379 * t484 * t494
-            + t380 * t483 * t493 + t381 * t482 * t492 + t382 * t481 * t491
-            + t383 * t480 * t490 + t384 * t479 * t489,
-        t281 * t484 - s4_12 - s6_10 + t306 * t483 + t319 * t482 + t329 * t481
-            + t341 * t480 + t278 * t504 + t294 * t503 + t317 * t502 + t327 * t501
-            + t339 * t500 + t351 * t499 + t379 * t484 * t504 + t380 * t483 * t503
-            + t381 * t482 * t502 + t382 * t481 * t501 + t383 * t480 * t500
-            + t384 * t479 * t499,
-        2.0 * t280 * t494 - 2.0 * s5_11 - p.q_weight[10] + 2.0 * t301 * t493
-            + 2.0 * t318 * t492 + 2.0 * t328 * t491 + 2.0 * dq6 * t340 * t490
-            + 2.0 * t352 * t489 + t379 * t494 * t494 + t380 * t493 * t493
-            + t381 * t492 * t492 + t382 * t491 * t491 + t383 * t490 * t490
-            + t384 * t489 * t489,
-        t281 * t494 - s5_12 - s6_11 + t306 * t493 + t319 * t492 + t329 * t491
-            + t341 * t490 + t280 * t504 + t301 * t503 + t318 * t502 + t328 * t501
-            + dq6 * t340 * t500 + t352 * t499 + t379 * t494 * t504 + t380 * t493 * t503
-            + t381 * t492 * t502 + t382 * t491 * t501 + t383 * t490 * t500
-            + t384 * t489 * t499,
-        2.0 * t281 * t504 - 2.0 * s6_12 - p.q_weight[11] + 2.0 * t306 * t503
-            + 2.0 * t319 * t502 + 2.0 * t329 * t501 + 2.0 * t341 * t500
-            + t379 * t504 * t504 + t380 * t503 * t503 + t381 * t502 * t502
-            + t382 * t501 * t501 + t383 * t500 * t500 + t384 * t499 * t499,
+        fma(t384 * t389, t389, fma(t383 * t390, t390, fma(t382 * t391, t391, t78_f))),
+        fma(t384 * t389, t399, fma(t383 * t390, t400, t79_f)),
+        fma(t384 * t389, t409, fma(t383 * t390, t410, t80_f)),
+        fma(t384 * t389, t419, fma(t383 * t390, t420, t81_f)),
+        fma(t384 * t389, t429, fma(t383 * t390, t430, t82_f)),
+        fma(t384 * t389, t439, fma(t383 * t390, t440, t83_f)),
+        fma(t384 * t389, t449, fma(t383 * t390, t450, fma(t382 * t391, t451, t86_f))),
+        fma(t384 * t389, t459, fma(t383 * t390, t460, fma(t382 * t391, t461, t89_f))),
+        fma(t384 * t389, t469, fma(t383 * t390, t470, fma(t382 * t391, t471, t92_f))),
+        fma(t384 * t389, t479, fma(t383 * t390, t480, fma(t382 * t391, t481, t95_f))),
+        fma(t384 * t389, t489, fma(t383 * t390, t490, fma(t382 * t391, t491, t98_f))),
+        fma(t384 * t389, t499, fma(t383 * t390, t500, t101_f)),
+        fma(t384 * t399, t399, fma(t383 * t400, t400, fma(t382 * t401, t401, t102_f))),
+        fma(t384 * t399, t409, fma(t383 * t400, t410, t103_f)),
+        fma(t384 * t399, t419, fma(t383 * t400, t420, t104_f)),
+        fma(t384 * t399, t429, fma(t383 * t400, t430, t105_f)),
+        fma(t384 * t399, t439, fma(t383 * t400, t440, t106_f)),
+        fma(t384 * t399, t449, fma(t383 * t400, t450, fma(t382 * t401, t451, t109_f))),
+        fma(t384 * t399, t459, fma(t383 * t400, t460, fma(t382 * t401, t461, t112_f))),
+        fma(t384 * t399, t469, fma(t383 * t400, t470, fma(t382 * t401, t471, t115_f))),
+        fma(t384 * t399, t479, fma(t383 * t400, t480, fma(t382 * t401, t481, t118_f))),
+        fma(t384 * t399, t489, fma(t383 * t400, t490, fma(t382 * t401, t491, t121_f))),
+        fma(t384 * t399, t499, fma(t383 * t400, t500, t124_f)),
+        fma(t384 * t409, t409, fma(t383 * t410, t410, fma(t382 * t411, t411, t125_f))),
+        fma(t384 * t409, t419, fma(t383 * t410, t420, t126_f)),
+        fma(t384 * t409, t429, fma(t383 * t410, t430, t127_f)),
+        fma(t384 * t409, t439, fma(t383 * t410, t440, t128_f)),
+        fma(t384 * t409, t449, fma(t383 * t410, t450, fma(t382 * t411, t451, t131_f))),
+        fma(t384 * t409, t459, fma(t383 * t410, t460, fma(t382 * t411, t461, t134_f))),
+        fma(t384 * t409, t469, fma(t383 * t410, t470, fma(t382 * t411, t471, t137_f))),
+        fma(t384 * t409, t479, fma(t383 * t410, t480, fma(t382 * t411, t481, t140_f))),
+        fma(t384 * t409, t489, fma(t383 * t410, t490, fma(t382 * t411, t491, t143_f))),
+        fma(t384 * t409, t499, fma(t383 * t410, t500, t146_f)),
+        fma(t384 * t419, t419, fma(t383 * t420, t420, fma(t382 * t421, t421, t147_f))),
+        fma(t384 * t419, t429, fma(t383 * t420, t430, t148_f)),
+        fma(t384 * t419, t439, fma(t383 * t420, t440, t149_f)),
+        fma(t384 * t419, t449, fma(t383 * t420, t450, fma(t382 * t421, t451, t152_f))),
+        fma(t384 * t419, t459, fma(t383 * t420, t460, fma(t382 * t421, t461, t155_f))),
+        fma(t384 * t419, t469, fma(t383 * t420, t470, fma(t382 * t421, t471, t158_f))),
+        fma(t384 * t419, t479, fma(t383 * t420, t480, fma(t382 * t421, t481, t161_f))),
+        fma(t384 * t419, t489, fma(t383 * t420, t490, fma(t382 * t421, t491, t164_f))),
+        fma(t384 * t419, t499, fma(t383 * t420, t500, t167_f)),
+        fma(t384 * t429, t429, fma(t383 * t430, t430, fma(t382 * t431, t431, t168_f))),
+        fma(t384 * t429, t439, fma(t383 * t430, t440, t169_f)),
+        fma(t384 * t429, t449, fma(t383 * t430, t450, fma(t382 * t431, t451, t172_f))),
+        fma(t384 * t429, t459, fma(t383 * t430, t460, fma(t382 * t431, t461, t175_f))),
+        fma(t384 * t429, t469, fma(t383 * t430, t470, fma(t382 * t431, t471, t178_f))),
+        fma(t384 * t429, t479, fma(t383 * t430, t480, fma(t382 * t431, t481, t181_f))),
+        fma(t384 * t429, t489, fma(t383 * t430, t490, fma(t382 * t431, t491, t184_f))),
+        fma(t384 * t429, t499, fma(t383 * t430, t500, t187_f)),
+        fma(t384 * t439, t439, fma(t383 * t440, t440, fma(t382 * t441, t441, t188_f))),
+        fma(t384 * t439, t449, fma(t383 * t440, t450, fma(t382 * t441, t451, t191_f))),
+        fma(t384 * t439, t459, fma(t383 * t440, t460, fma(t382 * t441, t461, t194_f))),
+        fma(t384 * t439, t469, fma(t383 * t440, t470, fma(t382 * t441, t471, t197_f))),
+        fma(t384 * t439, t479, fma(t383 * t440, t480, fma(t382 * t441, t481, t200_f))),
+        fma(t384 * t439, t489, fma(t383 * t440, t490, fma(t382 * t441, t491, t203_f))),
+        fma(t384 * t439, t499, fma(t383 * t440, t500, t206_f)),
+        fma(t384 * t449, t449, fma(t383 * t450, t450, fma(t382 * t451, t451, t209_f))),
+        fma(t384 * t449, t459, fma(t383 * t450, t460, fma(t382 * t451, t461, t214_f))),
+        fma(t384 * t449, t469, fma(t383 * t450, t470, fma(t382 * t451, t471, t219_f))),
+        fma(t384 * t449, t479, fma(t383 * t450, t480, fma(t382 * t451, t481, t224_f))),
+        fma(t384 * t449, t489, fma(t383 * t450, t490, fma(t382 * t451, t491, t229_f))),
+        fma(t384 * t449, t499, fma(t383 * t450, t500, t234_f)),
+        fma(t384 * t459, t459, fma(t383 * t460, t460, fma(t382 * t461, t461, t237_f))),
+        fma(t384 * t459, t469, fma(t383 * t460, t470, fma(t382 * t461, t471, t242_f))),
+        fma(t384 * t459, t479, fma(t383 * t460, t480, fma(t382 * t461, t481, t247_f))),
+        fma(t384 * t459, t489, fma(t383 * t460, t490, fma(t382 * t461, t491, t252_f))),
+        fma(t384 * t459, t499, fma(t383 * t460, t500, t257_f)),
+        fma(t384 * t469, t469, fma(t383 * t470, t470, fma(t382 * t471, t471, t260_f))),
+        fma(t384 * t469, t479, fma(t383 * t470, t480, fma(t382 * t471, t481, t265_f))),
+        fma(t384 * t469, t489, fma(t383 * t470, t490, fma(t382 * t471, t491, t270_f))),
+        fma(t384 * t469, t499, fma(t383 * t470, t500, t275_f)),
+        fma(t384 * t479, t479, fma(t383 * t480, t480, fma(t382 * t481, t481, t278_f))),
+        fma(t384 * t479, t489, fma(t383 * t480, t490, fma(t382 * t481, t491, t283_f))),
+        fma(t384 * t479, t499, fma(t383 * t480, t500, t288_f)),
+        fma(t384 * t489, t489, fma(t383 * t490, t490, fma(t382 * t491, t491, t291_f))),
+        fma(t384 * t489, t499, fma(t383 * t490, t500, t296_f)),
+        fma(t384 * t499, t499, fma(t383 * t500, t500, t299_f)),
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -3757,21 +6127,21 @@ pub fn control(
     let t31 = t9 * t9;
     let t32 = p.i6zz * t9 * t9;
     let t33 = 1.0 - t31;
-    let t34 = p.i5xx - p.i5yy - p.i6yy + t32 + p.i6xx * t33;
+    let t34 = fma(p.i6xx, t33, p.i5xx - p.i5yy - p.i6yy + t32);
     let t35 = t7 * t7 * t34;
-    let t36 = 2.0 * t31 - 1.0;
+    let t36 = fma(2.0, t31, -1.0);
     let t37 = p.i6xx * t36;
-    let t38 = 1.0 - 2.0 * t31;
+    let t38 = fma(-2.0, t31, 1.0);
     let t39 = p.i6zz * t38;
     let t40 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t30 + t35 + t37 + t39;
     let t41 = t5 * t40;
     let t42 = p.i6zz - p.i6xx;
     let t43 = t4 * t6 * t8 * t9 * t42;
     let t44 = p.o4z * p.o6z * p.m6;
-    let t45 = t41 + 2.0 * t43 + t44;
+    let t45 = fma(2.0, t43, t41) + t44;
     let t46 = p.i6xx - p.i6zz;
-    let t47 = t4 * t40 + 2.0 * t5 * t6 * t8 * t9 * t46;
-    let t48 = p.i5yy - p.i5xx + p.i6yy - t32 + p.i6xx * (t31 - 1.0);
+    let t47 = fma(2.0 * t5 * t6 * t8 * t9, t46, t4 * t40);
+    let t48 = fma(p.i6xx, t31 - 1.0, p.i5yy - p.i5xx + p.i6yy - t32);
     let t49 = t7 * t7 * t48;
     let t50 = p.i6xx * t38;
     let t51 = p.i6zz * t36;
@@ -3784,7 +6154,7 @@ pub fn control(
     let t58 = p.m3 * p.c3z;
     let t59 = t56 - t58;
     let t60 = p.o4z * p.o6z * p.m6 * t4;
-    let t61 = t6 * t8 * t9 * t42 + t60;
+    let t61 = fma(t6 * t8 * t9, t42, t60);
     let t62 = p.m4 + p.m5 + p.m6;
     let t63 = p.o4z * t62;
     let t64 = p.o4z * p.o4z * t62;
@@ -3799,112 +6169,258 @@ pub fn control(
     let t73 = p.o3z * t69;
     let t74 = p.i6zz * t33;
     let t75 = -p.o2y - p.o3y - p.o5y;
-    let t76 = p.o4z * (t72 + p.o2y * t62 + p.o3y * t62)
-        + t7 * (t4 * t6 * t34 + t5 * t8 * t9 * t42) + p.o6z * p.m6 * t5 * t75
-        + p.m3 * p.c3z * (p.o2y + p.o3y);
+    let t76 = fma(
+        p.m3 * p.c3z,
+        p.o2y + p.o3y,
+        fma(
+            p.o6z * p.m6 * t5,
+            t75,
+            fma(
+                t7,
+                fma(t5 * t8 * t9, t42, t4 * t6 * t34),
+                p.o4z * fma(p.o3y, t62, fma(p.o2y, t62, t72)),
+            ),
+        ),
+    );
     let t77 = t2 * t76;
-    let t78 = t3 * (t7 * (t5 * t6 * t48 + t4 * t8 * t9 * t42) + p.o6z * p.m6 * t4 * t75);
+    let t78 = t3
+        * fma(p.o6z * p.m6 * t4, t75, t7 * fma(t4 * t8 * t9, t42, t5 * t6 * t48));
     let t79 = t0
-        * (t3 * t76
-            + t2
-                * (t7 * (t5 * t6 * t34 + t4 * t8 * t9 * t46) + p.o6z * p.m6 * t4 * t17));
+        * fma(
+            t2,
+            fma(p.o6z * p.m6 * t4, t17, t7 * fma(t4 * t8 * t9, t46, t5 * t6 * t34)),
+            t3 * t76,
+        );
     let t80 = t10 + t11;
-    let t81 = t0 * t16 + t1 * t80;
+    let t81 = fma(t1, t80, t0 * t16);
     let t82 = p.i6zz * t81;
     let t83 = t18 + t19;
     let t84 = t21 - t22;
     let t85 = p.o6z * p.m6 * t5;
     let t86 = t58 + t63 - t85;
     let t87 = p.o6z * p.m6 * t3 * t4;
-    let t88 = p.o4z * (t63 - 2.0 * t85);
+    let t88 = p.o4z * fma(-2.0, t85, t63);
     let t89 = t7 * t8 * t9 * t42;
     let t90 = p.g * t2 * (t56 - t58 + t85);
-    let t91 = t1 * (p.g * t3 * t86 + p.g * p.o6z * p.m6 * t2 * t4);
-    let t92 = p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t24 + t26 + t29 + t64
-        + t1
-            * (2.0 * t3
-                * (t5
-                    * (t0 * (2.0 * t2 * t45 + 2.0 * t3 * t47 + p.o3z * p.o6z * p.m6)
-                        + 2.0 * t1 * (t3 * (t53 - t44 + 2.0 * t54) + t2 * t47))
-                    + t0
-                        * (t2
-                            * (p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t26
-                                + t30 + t49 + t50 + t51 + t57) + p.o3z * t59
-                            + 2.0 * t3 * t61)
-                    + t1
-                        * (t3
-                            * (p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t26
-                                - t30 + t35 + t37 + t39 + t64) + 2.0 * t2 * t61 + t65))
-                + t1
-                    * (p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx
-                        - p.i5zz - t24 - t26 + t30 + t49 + t50 + t51 + t57
-                        + 2.0 * t5 * (t41 + 2.0 * t43 + p.o6z * p.m6 * (p.o4z + t25))
-                        + p.o3z * (t66 + 2.0 * t2 * t59))
-                + 2.0 * t0
-                    * (t4 * (t53 + t67)
-                        + t6 * t8 * t9
-                            * (p.i6xx * (1.0 - 2.0 * t68) + p.i6zz * (2.0 * t68 - 1.0))))
-        + t3
-            * (t3
-                * (p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t26 + t30 + t49
-                    + t50 + t51 + t57 + 2.0 * t5 * t45) - 2.0 * t65
-                + 2.0 * t2
-                    * (t6 * t8 * t9 * t46 - t60
-                        + t5 * (t4 * t52 + 2.0 * t5 * t6 * t8 * t9 * t42)))
-        + t5 * (t53 + 2.0 * t54 + 2.0 * t67)
-        + p.o2y * (p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6) + 2.0 * t70 + 2.0 * t72)
-        + p.o3z * (t73 + 2.0 * t2 * (t58 + t63)) + p.o3y * (t70 + 2.0 * t72)
-        + p.o5y * p.o5y * t71 + t74;
+    let t91 = t1 * fma(p.g * p.o6z * p.m6 * t2, t4, p.g * t3 * t86);
+    let t0_f = fma(
+        t5,
+        fma(2.0, t67, fma(2.0, t54, t53)),
+        fma(
+            t3,
+            fma(
+                2.0 * t2,
+                fma(
+                    t5,
+                    fma(2.0 * t5 * t6 * t8 * t9, t42, t4 * t52),
+                    fma(t6 * t8 * t9, t46, -t60),
+                ),
+                fma(
+                    -2.0,
+                    t65,
+                    t3
+                        * fma(
+                            2.0 * t5,
+                            t45,
+                            p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t26
+                                + t30 + t49 + t50 + t51 + t57,
+                        ),
+                ),
+            ),
+            fma(
+                t1,
+                fma(
+                    2.0 * t0,
+                    fma(
+                        t6 * t8 * t9,
+                        fma(p.i6zz, fma(2.0, t68, -1.0), p.i6xx * fma(-2.0, t68, 1.0)),
+                        t4 * (t53 + t67),
+                    ),
+                    fma(
+                        t1,
+                        fma(
+                            p.o3z,
+                            fma(2.0 * t2, t59, t66),
+                            fma(
+                                2.0 * t5,
+                                fma(p.o6z * p.m6, p.o4z + t25, fma(2.0, t43, t41)),
+                                p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx
+                                    - p.i5zz - t24 - t26 + t30 + t49 + t50 + t51 + t57,
+                            ),
+                        ),
+                        2.0 * t3
+                            * fma(
+                                t1,
+                                fma(
+                                    2.0 * t2,
+                                    t61,
+                                    t3
+                                        * (p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t26
+                                            - t30 + t35 + t37 + t39 + t64),
+                                ) + t65,
+                                fma(
+                                    t0,
+                                    fma(
+                                        2.0 * t3,
+                                        t61,
+                                        fma(
+                                            p.o3z,
+                                            t59,
+                                            t2
+                                                * (p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t26
+                                                    + t30 + t49 + t50 + t51 + t57),
+                                        ),
+                                    ),
+                                    t5
+                                        * fma(
+                                            2.0 * t1,
+                                            fma(t2, t47, t3 * fma(2.0, t54, t53 - t44)),
+                                            t0
+                                                * fma(
+                                                    p.o3z * p.o6z,
+                                                    p.m6,
+                                                    fma(2.0 * t3, t47, 2.0 * t2 * t45),
+                                                ),
+                                        ),
+                                ),
+                            ),
+                    ),
+                ),
+                p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t24 + t26 + t29 + t64,
+            ),
+        ),
+    );
+    let t1_f = fma(
+        p.o3y,
+        fma(2.0, t72, t70),
+        fma(
+            p.o3z,
+            fma(2.0 * t2, t58 + t63, t73),
+            fma(
+                p.o2y,
+                fma(2.0, t72, fma(2.0, t70, p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6))),
+                t0_f,
+            ),
+        ),
+    );
+    let t92 = fma(p.o5y * p.o5y, t71, t1_f) + t74;
     let t93 = 1.0 / t92;
-    let t94 = (t1
-        * (t77 + t78 + p.o3z * (t70 + t72 + p.o2y * t69) + p.o2y * p.m2 * p.c2z) + t79)
-        * t93;
-    let t95 = (t79 + t1 * (t77 + t78)) * t93;
-    let t96 = (t7
-        * (t6
-            * (t0 * (t2 * t5 * t34 + t3 * t4 * t34)
-                + t1 * (t2 * t4 * t34 + t3 * t5 * t48))
-            + t8 * t9 * (p.i6xx * (t1 * t12 + t0 * t15) + t82))
-        + p.o6z * p.m6
-            * (t0 * (t2 * t4 * t17 + t3 * t5 * t75)
-                + t1 * (t2 * t5 * t75 + t3 * t4 * t75))) * t93;
-    let t97 = (t82
-        + t9
-            * (p.i6xx * (t0 * (t2 * t20 + t3 * t23) + t1 * (t2 * t23 + t3 * t83))
-                + p.i6zz * (t0 * (t2 * t83 + t3 * t84) + t1 * (t3 * t20 + t2 * t84)))
-        + p.i5zz * t81) * t93;
-    let t98 = p.i6yy * t7 * (t0 * t12 + t1 * t16) * t93;
-    let t99 = p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t24 + t26 + t30 + t35
-        + p.o3z * (t73 + 2.0 * t2 * t86 - 2.0 * t87) + t88 - t92 * t94 * t94;
+    let t94 = fma(
+        t1,
+        fma(p.o2y * p.m2, p.c2z, fma(p.o3z, fma(p.o2y, t69, t70 + t72), t77 + t78)),
+        t79,
+    ) * t93;
+    let t95 = fma(t1, t77 + t78, t79) * t93;
+    let t96 = fma(
+        p.o6z * p.m6,
+        fma(t1, fma(t3 * t4, t75, t2 * t5 * t75), t0 * fma(t3 * t5, t75, t2 * t4 * t17)),
+        t7
+            * fma(
+                t8 * t9,
+                fma(p.i6xx, fma(t0, t15, t1 * t12), t82),
+                t6
+                    * fma(
+                        t1,
+                        fma(t3 * t5, t48, t2 * t4 * t34),
+                        t0 * fma(t3 * t4, t34, t2 * t5 * t34),
+                    ),
+            ),
+    ) * t93;
+    let t97 = fma(
+        p.i5zz,
+        t81,
+        fma(
+            t9,
+            fma(
+                p.i6zz,
+                fma(t1, fma(t2, t84, t3 * t20), t0 * fma(t3, t84, t2 * t83)),
+                p.i6xx * fma(t1, fma(t3, t83, t2 * t23), t0 * fma(t3, t23, t2 * t20)),
+            ),
+            t82,
+        ),
+    ) * t93;
+    let t98 = p.i6yy * t7 * fma(t1, t16, t0 * t12) * t93;
+    let t99 = fma(
+        -t92 * t94,
+        t94,
+        fma(
+            p.o3z,
+            fma(-2.0, t87, fma(2.0 * t2, t86, t73)),
+            p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t24 + t26 + t30 + t35,
+        ) + t88,
+    );
     let t100 = 1.0 / t99;
     let t101 = t100
-        * (p.i3yy + p.i4yy + p.i5yy + p.i6yy + t26 + t30 + t35
-            + p.o4z * (t63 - 2.0 * t85 + p.o3z * t2 * t62)
-            + p.o3z * (p.o6z * p.m6 * t12 + p.m3 * p.c3z * t2) - t92 * t94 * t95);
+        * fma(
+            -t92 * t94,
+            t95,
+            fma(
+                p.o3z,
+                fma(p.m3 * p.c3z, t2, p.o6z * p.m6 * t12),
+                fma(
+                    p.o4z,
+                    fma(p.o3z * t2, t62, fma(-2.0, t85, t63)),
+                    p.i3yy + p.i4yy + p.i5yy + p.i6yy + t26 + t30 + t35,
+                ),
+            ),
+        );
     let t102 = t100
-        * (p.i4yy + p.i5yy + p.i6yy + t35 + p.o6z * p.m6 * (p.o6z - t27 + p.o3z * t12)
-            - t92 * t94 * t96);
-    let t103 = t100 * (t89 - t92 * t94 * t97);
-    let t104 = t100 * (t28 - t92 * t94 * t98);
-    let t105 = p.i3yy + p.i4yy + p.i5yy + p.i6yy + t26 + t30 + t35 + t88
-        - t92 * t95 * t95 - t99 * t101 * t101;
+        * fma(
+            -t92 * t94,
+            t96,
+            fma(
+                p.o6z * p.m6,
+                fma(p.o3z, t12, p.o6z - t27),
+                p.i4yy + p.i5yy + p.i6yy + t35,
+            ),
+        );
+    let t103 = t100 * fma(-t92 * t94, t97, t89);
+    let t104 = t100 * fma(-t92 * t94, t98, t28);
+    let t105 = fma(
+        -t99 * t101,
+        t101,
+        fma(-t92 * t95, t95, p.i3yy + p.i4yy + p.i5yy + p.i6yy + t26 + t30 + t35 + t88),
+    );
     let t106 = 1.0 / t105;
     let t107 = t106
-        * (p.i4yy + p.i5yy + p.i6yy + t35 + p.o6z * p.m6 * (p.o6z - t27)
-            - t92 * t95 * t96 - t99 * t101 * t102);
-    let t108 = t106 * (t89 - t92 * t95 * t97 - t99 * t101 * t103);
-    let t109 = t106 * (t28 - t92 * t95 * t98 - t99 * t101 * t104);
-    let t110 = p.i4yy + p.i5yy + p.i6yy + t30 + t35 - t92 * t96 * t96 - t99 * t102 * t102
-        - t105 * t107 * t107;
+        * fma(
+            -t99 * t101,
+            t102,
+            fma(
+                -t92 * t95,
+                t96,
+                fma(p.o6z * p.m6, p.o6z - t27, p.i4yy + p.i5yy + p.i6yy + t35),
+            ),
+        );
+    let t108 = t106 * fma(-t99 * t101, t103, fma(-t92 * t95, t97, t89));
+    let t109 = t106 * fma(-t99 * t101, t104, fma(-t92 * t95, t98, t28));
+    let t110 = fma(
+        -t105 * t107,
+        t107,
+        fma(
+            -t99 * t102,
+            t102,
+            fma(-t92 * t96, t96, p.i4yy + p.i5yy + p.i6yy + t30 + t35),
+        ),
+    );
     let t111 = 1.0 / t110;
-    let t112 = t111 * (t89 - t92 * t96 * t97 - t99 * t102 * t103 - t105 * t107 * t108);
-    let t113 = t111 * (t28 - t92 * t96 * t98 - t99 * t102 * t104 - t105 * t107 * t109);
-    let t114 = p.i5zz + t29 + t74 - t92 * t97 * t97 - t99 * t103 * t103
-        - t105 * t108 * t108 - t110 * t112 * t112;
+    let t112 = t111
+        * fma(-t105 * t107, t108, fma(-t99 * t102, t103, fma(-t92 * t96, t97, t89)));
+    let t113 = t111
+        * fma(-t105 * t107, t109, fma(-t99 * t102, t104, fma(-t92 * t96, t98, t28)));
+    let t2_f = fma(
+        -t105 * t108,
+        t108,
+        fma(-t99 * t103, t103, fma(-t92 * t97, t97, p.i5zz + t29 + t74)),
+    );
+    let t114 = fma(-t110 * t112, t112, t2_f);
     let t115 = 1.0 / t114;
     let t116 = t115
-        * (-t92 * t97 * t98 - t99 * t103 * t104 - t105 * t108 * t109
-            - t110 * t112 * t113);
+        * fma(
+            -t110 * t112,
+            t113,
+            fma(-t105 * t108, t109, fma(-t99 * t103, t104, -t92 * t97 * t98)),
+        );
     let t117 = q1 - x_ref[0];
     let t118 = q2 - x_ref[1];
     let t119 = q3 - x_ref[2];
@@ -3917,41 +6433,60 @@ pub fn control(
     let t126 = dq4 - x_ref[9];
     let t127 = dq5 - x_ref[10];
     let t128 = dq6 - x_ref[11];
-    let t129 = s1_7 * t117 + s2_7 * t118 + s3_7 * t119 + s4_7 * t120 + s5_7 * t121
-        + s6_7 * t122 + s7_7 * t123 + s7_8 * t124 + s7_9 * t125 + s7_10 * t126
-        + s7_11 * t127 + s7_12 * t128;
-    let t130 = s1_8 * t117 + s2_8 * t118 + s3_8 * t119 + s4_8 * t120 + s5_8 * t121
-        + s6_8 * t122 + s7_8 * t123 + s8_8 * t124 + s8_9 * t125 + s8_10 * t126
-        + s8_11 * t127 + s8_12 * t128 - t94 * t129;
-    let t131 = s1_9 * t117 + s2_9 * t118 + s3_9 * t119 + s4_9 * t120 + s5_9 * t121
-        + s6_9 * t122 + s7_9 * t123 + s8_9 * t124 + s9_9 * t125 + s9_10 * t126
-        + s9_11 * t127 + s9_12 * t128 - t95 * t129 - t101 * t130;
-    let t132 = s1_10 * t117 + s2_10 * t118 + s3_10 * t119 + s4_10 * t120 + s5_10 * t121
-        + s6_10 * t122 + s7_10 * t123 + s8_10 * t124 + s9_10 * t125 + s10_10 * t126
-        + s10_11 * t127 + s10_12 * t128 - t96 * t129 - t102 * t130 - t107 * t131;
-    let t133 = s1_11 * t117 + s2_11 * t118 + s3_11 * t119 + s4_11 * t120 + s5_11 * t121
-        + s6_11 * t122 + s7_11 * t123 + s8_11 * t124 + s9_11 * t125 + s10_11 * t126
-        + s11_11 * t127 + s11_12 * t128 - t97 * t129 - t103 * t130 - t108 * t131
-        - t112 * t132;
-    let t134 = (1.0
-        / (p.i6yy - t92 * t98 * t98 - t99 * t104 * t104 - t105 * t109 * t109
-            - t110 * t113 * t113 - t114 * t116 * t116))
-        * (s1_12 * t117 + s2_12 * t118 + s3_12 * t119 + s4_12 * t120 + s5_12 * t121
-            + s6_12 * t122 + s7_12 * t123 + s8_12 * t124 + s9_12 * t125 + s10_12 * t126
-            + s11_12 * t127 + s12_12 * t128 - t98 * t129 - t104 * t130 - t109 * t131
-            - t113 * t132 - t116 * t133);
-    let t135 = t115 * t133 - t116 * t134;
-    let t136 = t111 * t132 - t112 * t135 - t113 * t134;
-    let t137 = t106 * t131 - t107 * t136 - t108 * t135 - t109 * t134;
-    let t138 = t100 * t130 - t101 * t137 - t102 * t136 - t103 * t135 - t104 * t134;
+    let t3_f = fma(s4_7, t120, fma(s3_7, t119, fma(s2_7, t118, s1_7 * t117)));
+    let t4_f = fma(s7_7, t123, fma(s6_7, t122, fma(s5_7, t121, t3_f)));
+    let t5_f = fma(s7_10, t126, fma(s7_9, t125, fma(s7_8, t124, t4_f)));
+    let t129 = fma(s7_12, t128, fma(s7_11, t127, t5_f));
+    let t6_f = fma(s4_8, t120, fma(s3_8, t119, fma(s2_8, t118, s1_8 * t117)));
+    let t7_f = fma(s7_8, t123, fma(s6_8, t122, fma(s5_8, t121, t6_f)));
+    let t8_f = fma(s8_10, t126, fma(s8_9, t125, fma(s8_8, t124, t7_f)));
+    let t130 = fma(-t94, t129, fma(s8_12, t128, fma(s8_11, t127, t8_f)));
+    let t9_f = fma(s4_9, t120, fma(s3_9, t119, fma(s2_9, t118, s1_9 * t117)));
+    let t10_f = fma(s7_9, t123, fma(s6_9, t122, fma(s5_9, t121, t9_f)));
+    let t11_f = fma(s9_10, t126, fma(s9_9, t125, fma(s8_9, t124, t10_f)));
+    let t12_f = fma(-t95, t129, fma(s9_12, t128, fma(s9_11, t127, t11_f)));
+    let t131 = fma(-t101, t130, t12_f);
+    let t13_f = fma(s4_10, t120, fma(s3_10, t119, fma(s2_10, t118, s1_10 * t117)));
+    let t14_f = fma(s7_10, t123, fma(s6_10, t122, fma(s5_10, t121, t13_f)));
+    let t15_f = fma(s10_10, t126, fma(s9_10, t125, fma(s8_10, t124, t14_f)));
+    let t16_f = fma(-t96, t129, fma(s10_12, t128, fma(s10_11, t127, t15_f)));
+    let t132 = fma(-t107, t131, fma(-t102, t130, t16_f));
+    let t17_f = fma(s4_11, t120, fma(s3_11, t119, fma(s2_11, t118, s1_11 * t117)));
+    let t18_f = fma(s7_11, t123, fma(s6_11, t122, fma(s5_11, t121, t17_f)));
+    let t19_f = fma(s10_11, t126, fma(s9_11, t125, fma(s8_11, t124, t18_f)));
+    let t20_f = fma(-t97, t129, fma(s11_12, t128, fma(s11_11, t127, t19_f)));
+    let t133 = fma(-t112, t132, fma(-t108, t131, fma(-t103, t130, t20_f)));
+    let t21_f = fma(
+        -t105 * t109,
+        t109,
+        fma(-t99 * t104, t104, fma(-t92 * t98, t98, p.i6yy)),
+    );
+    let t22_f = fma(s4_12, t120, fma(s3_12, t119, fma(s2_12, t118, s1_12 * t117)));
+    let t23_f = fma(s7_12, t123, fma(s6_12, t122, fma(s5_12, t121, t22_f)));
+    let t24_f = fma(s10_12, t126, fma(s9_12, t125, fma(s8_12, t124, t23_f)));
+    let t25_f = fma(-t98, t129, fma(s12_12, t128, fma(s11_12, t127, t24_f)));
+    let t26_f = fma(-t113, t132, fma(-t109, t131, fma(-t104, t130, t25_f)));
+    let t134 = (1.0 / fma(-t114 * t116, t116, fma(-t110 * t113, t113, t21_f)))
+        * fma(-t116, t133, t26_f);
+    let t135 = fma(-t116, t134, t115 * t133);
+    let t136 = fma(-t113, t134, fma(-t112, t135, t111 * t132));
+    let t137 = fma(-t109, t134, fma(-t108, t135, fma(-t107, t136, t106 * t131)));
+    let t27_f = fma(-t103, t135, fma(-t102, t136, fma(-t101, t137, t100 * t130)));
+    let t138 = fma(-t104, t134, t27_f);
+    let t28_f = fma(-t96, t136, fma(-t95, t137, fma(-t94, t138, t93 * t129)));
     [
-        -(1.0 / p.r_weight[0])
-            * (t93 * t129 - t94 * t138 - t95 * t137 - t96 * t136 - t97 * t135
-                - t98 * t134),
-        t0 * (t90 + p.g * (t66 + t87 - p.m2 * p.c2z)) + t91
-            - (1.0 / p.r_weight[1]) * t138,
-        t91 + t0 * (t90 + p.g * p.o6z * p.m6 * t3 * t4) - (1.0 / p.r_weight[2]) * t137,
-        p.g * p.o6z * p.m6 * (t1 * t15 + t0 * t80) - (1.0 / p.r_weight[3]) * t136,
+        -(1.0 / p.r_weight[0]) * fma(-t98, t134, fma(-t97, t135, t28_f)),
+        fma(
+            -1.0 / p.r_weight[1],
+            t138,
+            fma(t0, fma(p.g, fma(-p.m2, p.c2z, t66 + t87), t90), t91),
+        ),
+        fma(
+            -1.0 / p.r_weight[2],
+            t137,
+            fma(t0, fma(p.g * p.o6z * p.m6 * t3, t4, t90), t91),
+        ),
+        fma(-1.0 / p.r_weight[3], t136, p.g * p.o6z * p.m6 * fma(t0, t80, t1 * t15)),
         -(1.0 / p.r_weight[4]) * t135,
         -(1.0 / p.r_weight[5]) * t134,
     ]
@@ -4225,4 +6760,13 @@ pub fn unpack(s: &[f64; RICCATI]) -> [[f64; STATE]; STATE] {
             s[77],
         ],
     ]
+}
+/// `a·b + c`: one fused multiply-add (`f64::mul_add`) where the target
+/// has FMA (`-C target-cpu=native` on current x86-64; every aarch64),
+/// else `a * b + c` with its two roundings.
+#[inline(always)]
+#[allow(dead_code)]
+fn fma(a: f64, b: f64, c: f64) -> f64 {
+    #[cfg(any(target_feature = "fma", target_arch = "aarch64"))] { a.mul_add(b, c) }
+    #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))] { a * b + c }
 }

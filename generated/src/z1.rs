@@ -286,216 +286,292 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let t18 = -t2;
     let t19 = t1;
     let t20 = p.o1z + p.o2z;
-    let t21 = t3 * t14 - t4 * t15;
-    let t22 = t4 * t14 + t3 * t15;
+    let t21 = fma(-t4, t15, t3 * t14);
+    let t22 = fma(t3, t15, t4 * t14);
     let t23 = p.o3x * t14;
-    let t24 = t3 * t16 - t4 * t17;
-    let t25 = t4 * t16 + t3 * t17;
+    let t24 = fma(-t4, t17, t3 * t16);
+    let t25 = fma(t3, t17, t4 * t16);
     let t26 = p.o3x * t16;
-    let t27 = t3 * t18 - t4 * t19;
-    let t28 = t4 * t18 + t3 * t19;
-    let t29 = t20 + p.o3x * t18;
-    let t30 = t5 * t21 - t6 * t22;
-    let t31 = t6 * t21 + t5 * t22;
-    let t32 = t23 + p.o4x * t21 + p.o4z * t22;
-    let t33 = t5 * t24 - t6 * t25;
-    let t34 = t6 * t24 + t5 * t25;
-    let t35 = t26 + p.o4x * t24 + p.o4z * t25;
-    let t36 = t5 * t27 - t6 * t28;
-    let t37 = t6 * t27 + t5 * t28;
-    let t38 = t29 + p.o4x * t27 + p.o4z * t28;
-    let t39 = t7 * t30 + t8 * t12;
-    let t40 = t7 * t12 - t8 * t30;
-    let t41 = t32 + p.o5x * t30;
-    let t42 = t7 * t33 + t8 * t11;
-    let t43 = t7 * t11 - t8 * t33;
-    let t44 = t35 + p.o5x * t33;
+    let t27 = fma(-t4, t19, t3 * t18);
+    let t28 = fma(t3, t19, t4 * t18);
+    let t29 = fma(p.o3x, t18, t20);
+    let t30 = fma(-t6, t22, t5 * t21);
+    let t31 = fma(t5, t22, t6 * t21);
+    let t32 = fma(p.o4z, t22, fma(p.o4x, t21, t23));
+    let t33 = fma(-t6, t25, t5 * t24);
+    let t34 = fma(t5, t25, t6 * t24);
+    let t35 = fma(p.o4z, t25, fma(p.o4x, t24, t26));
+    let t36 = fma(-t6, t28, t5 * t27);
+    let t37 = fma(t5, t28, t6 * t27);
+    let t38 = fma(p.o4z, t28, fma(p.o4x, t27, t29));
+    let t39 = fma(t8, t12, t7 * t30);
+    let t40 = fma(-t8, t30, t7 * t12);
+    let t41 = fma(p.o5x, t30, t32);
+    let t42 = fma(t8, t11, t7 * t33);
+    let t43 = fma(-t8, t33, t7 * t11);
+    let t44 = fma(p.o5x, t33, t35);
     let t45 = t7 * t36;
     let t46 = -t8 * t36;
-    let t47 = t38 + p.o5x * t36;
-    let t48 = t9 * t40 + t10 * t31;
-    let t49 = t9 * t31 - t10 * t40;
-    let t50 = t41 + p.o6x * t39;
-    let t51 = t9 * t43 + t10 * t34;
-    let t52 = t9 * t34 - t10 * t43;
-    let t53 = t44 + p.o6x * t42;
-    let t54 = t9 * t46 + t10 * t37;
-    let t55 = t9 * t37 - t10 * t46;
-    let t56 = t47 + p.o6x * t45;
-    let t57 = p.c1x * t11 + p.c1y * t12;
-    let t58 = p.c1x * t13 + p.c1y * t11;
+    let t47 = fma(p.o5x, t36, t38);
+    let t48 = fma(t10, t31, t9 * t40);
+    let t49 = fma(-t10, t40, t9 * t31);
+    let t50 = fma(p.o6x, t39, t41);
+    let t51 = fma(t10, t34, t9 * t43);
+    let t52 = fma(-t10, t43, t9 * t34);
+    let t53 = fma(p.o6x, t42, t44);
+    let t54 = fma(t10, t37, t9 * t46);
+    let t55 = fma(-t10, t46, t9 * t37);
+    let t56 = fma(p.o6x, t45, t47);
+    let t57 = fma(p.c1y, t12, p.c1x * t11);
+    let t58 = fma(p.c1y, t11, p.c1x * t13);
     let t59 = p.o1z + p.c1z;
     let t60 = -t11 * t20;
     let t61 = t12 * t20;
-    let t62 = p.c2x * t14 + p.c2y * t12 + p.c2z * t15;
-    let t63 = p.c2x * t16 + p.c2y * t11 + p.c2z * t17;
-    let t64 = t20 + p.c2x * t18 + p.c2z * t19;
-    let t65 = p.i2xx * t14 + p.i2xy * t12 + p.i2xz * t15;
-    let t66 = p.i2xy * t14 + p.i2yy * t12 + p.i2yz * t15;
-    let t67 = p.i2xz * t14 + p.i2yz * t12 + p.i2zz * t15;
-    let t68 = p.i2xx * t16 + p.i2xy * t11 + p.i2xz * t17;
-    let t69 = p.i2xz * t16 + p.i2yz * t11 + p.i2zz * t17;
+    let t62 = fma(p.c2z, t15, fma(p.c2y, t12, p.c2x * t14));
+    let t63 = fma(p.c2z, t17, fma(p.c2y, t11, p.c2x * t16));
+    let t64 = fma(p.c2z, t19, fma(p.c2x, t18, t20));
+    let t65 = fma(p.i2xz, t15, fma(p.i2xy, t12, p.i2xx * t14));
+    let t66 = fma(p.i2yz, t15, fma(p.i2yy, t12, p.i2xy * t14));
+    let t67 = fma(p.i2zz, t15, fma(p.i2yz, t12, p.i2xz * t14));
+    let t68 = fma(p.i2xz, t17, fma(p.i2xy, t11, p.i2xx * t16));
+    let t69 = fma(p.i2zz, t17, fma(p.i2yz, t11, p.i2xz * t16));
     let t70 = p.m2 * t62;
     let t71 = p.m2 * t63;
     let t72 = p.m2 * t64;
-    let t73 = p.m2 * (t62 * t62 + t63 * t63 + t64 * t64);
+    let t73 = p.m2 * fma(t64, t64, fma(t63, t63, t62 * t62));
     let t74 = -t11 * t29;
     let t75 = t12 * t29;
-    let t76 = t11 * t23 - t12 * t26;
-    let t77 = t23 + p.c3x * t21 + p.c3y * t12 + p.c3z * t22;
-    let t78 = t26 + p.c3x * t24 + p.c3y * t11 + p.c3z * t25;
-    let t79 = t29 + p.c3x * t27 + p.c3z * t28;
-    let t80 = p.i3xx * t21 + p.i3xy * t12 + p.i3xz * t22;
-    let t81 = p.i3xy * t21 + p.i3yy * t12 + p.i3yz * t22;
-    let t82 = p.i3xz * t21 + p.i3yz * t12 + p.i3zz * t22;
-    let t83 = p.i3xx * t24 + p.i3xy * t11 + p.i3xz * t25;
-    let t84 = p.i3xz * t24 + p.i3yz * t11 + p.i3zz * t25;
+    let t76 = fma(-t12, t26, t11 * t23);
+    let t77 = fma(p.c3z, t22, fma(p.c3y, t12, fma(p.c3x, t21, t23)));
+    let t78 = fma(p.c3z, t25, fma(p.c3y, t11, fma(p.c3x, t24, t26)));
+    let t79 = fma(p.c3z, t28, fma(p.c3x, t27, t29));
+    let t80 = fma(p.i3xz, t22, fma(p.i3xy, t12, p.i3xx * t21));
+    let t81 = fma(p.i3yz, t22, fma(p.i3yy, t12, p.i3xy * t21));
+    let t82 = fma(p.i3zz, t22, fma(p.i3yz, t12, p.i3xz * t21));
+    let t83 = fma(p.i3xz, t25, fma(p.i3xy, t11, p.i3xx * t24));
+    let t84 = fma(p.i3zz, t25, fma(p.i3yz, t11, p.i3xz * t24));
     let t85 = p.m3 * t77;
     let t86 = p.m3 * t78;
     let t87 = p.m3 * t79;
-    let t88 = p.m3 * (t77 * t77 + t78 * t78 + t79 * t79);
+    let t88 = p.m3 * fma(t79, t79, fma(t78, t78, t77 * t77));
     let t89 = -t11 * t38;
     let t90 = t12 * t38;
-    let t91 = t11 * t32 - t12 * t35;
-    let t92 = t32 + p.c4x * t30 + p.c4y * t12 + p.c4z * t31;
-    let t93 = t35 + p.c4x * t33 + p.c4y * t11 + p.c4z * t34;
-    let t94 = t38 + p.c4x * t36 + p.c4z * t37;
-    let t95 = p.i4xx * t30 + p.i4xy * t12 + p.i4xz * t31;
-    let t96 = p.i4xy * t30 + p.i4yy * t12 + p.i4yz * t31;
-    let t97 = p.i4xz * t30 + p.i4yz * t12 + p.i4zz * t31;
-    let t98 = p.i4xx * t33 + p.i4xy * t11 + p.i4xz * t34;
-    let t99 = p.i4xz * t33 + p.i4yz * t11 + p.i4zz * t34;
+    let t91 = fma(-t12, t35, t11 * t32);
+    let t92 = fma(p.c4z, t31, fma(p.c4y, t12, fma(p.c4x, t30, t32)));
+    let t93 = fma(p.c4z, t34, fma(p.c4y, t11, fma(p.c4x, t33, t35)));
+    let t94 = fma(p.c4z, t37, fma(p.c4x, t36, t38));
+    let t95 = fma(p.i4xz, t31, fma(p.i4xy, t12, p.i4xx * t30));
+    let t96 = fma(p.i4yz, t31, fma(p.i4yy, t12, p.i4xy * t30));
+    let t97 = fma(p.i4zz, t31, fma(p.i4yz, t12, p.i4xz * t30));
+    let t98 = fma(p.i4xz, t34, fma(p.i4xy, t11, p.i4xx * t33));
+    let t99 = fma(p.i4zz, t34, fma(p.i4yz, t11, p.i4xz * t33));
     let t100 = p.m4 * t92;
     let t101 = p.m4 * t93;
     let t102 = p.m4 * t94;
-    let t103 = p.m4 * (t92 * t92 + t93 * t93 + t94 * t94);
-    let t104 = t37 * t44 - t34 * t47;
-    let t105 = t31 * t47 - t37 * t41;
-    let t106 = t34 * t41 - t31 * t44;
-    let t107 = t41 + p.c5x * t39 + p.c5z * t31;
-    let t108 = t44 + p.c5x * t42 + p.c5z * t34;
-    let t109 = t47 + p.c5x * t45 + p.c5z * t37;
-    let t110 = p.i5xx * t39 + p.i5xy * t40 + p.i5xz * t31;
-    let t111 = p.i5xy * t39 + p.i5yy * t40 + p.i5yz * t31;
-    let t112 = p.i5xz * t39 + p.i5yz * t40 + p.i5zz * t31;
-    let t113 = p.i5xx * t42 + p.i5xy * t43 + p.i5xz * t34;
-    let t114 = p.i5xy * t42 + p.i5yy * t43 + p.i5yz * t34;
-    let t115 = p.i5xz * t42 + p.i5yz * t43 + p.i5zz * t34;
+    let t103 = p.m4 * fma(t94, t94, fma(t93, t93, t92 * t92));
+    let t104 = fma(-t34, t47, t37 * t44);
+    let t105 = fma(-t37, t41, t31 * t47);
+    let t106 = fma(-t31, t44, t34 * t41);
+    let t107 = fma(p.c5z, t31, fma(p.c5x, t39, t41));
+    let t108 = fma(p.c5z, t34, fma(p.c5x, t42, t44));
+    let t109 = fma(p.c5z, t37, fma(p.c5x, t45, t47));
+    let t110 = fma(p.i5xz, t31, fma(p.i5xy, t40, p.i5xx * t39));
+    let t111 = fma(p.i5yz, t31, fma(p.i5yy, t40, p.i5xy * t39));
+    let t112 = fma(p.i5zz, t31, fma(p.i5yz, t40, p.i5xz * t39));
+    let t113 = fma(p.i5xz, t34, fma(p.i5xy, t43, p.i5xx * t42));
+    let t114 = fma(p.i5yz, t34, fma(p.i5yy, t43, p.i5xy * t42));
+    let t115 = fma(p.i5zz, t34, fma(p.i5yz, t43, p.i5xz * t42));
     let t116 = p.m5 * t107;
     let t117 = p.m5 * t108;
     let t118 = p.m5 * t109;
-    let t119 = p.m5 * (t107 * t107 + t108 * t108 + t109 * t109);
-    let t120 = t45 * t53 - t42 * t56;
-    let t121 = t39 * t56 - t45 * t50;
-    let t122 = t42 * t50 - t39 * t53;
-    let t123 = t50 + p.c6x * t39 + p.c6y * t48 + p.c6z * t49;
-    let t124 = t53 + p.c6x * t42 + p.c6y * t51 + p.c6z * t52;
-    let t125 = t56 + p.c6x * t45 + p.c6y * t54 + p.c6z * t55;
-    let t126 = p.i6xx * t39 + p.i6xy * t48 + p.i6xz * t49;
-    let t127 = p.i6xy * t39 + p.i6yy * t48 + p.i6yz * t49;
-    let t128 = p.i6xz * t39 + p.i6yz * t48 + p.i6zz * t49;
-    let t129 = p.i6xx * t42 + p.i6xy * t51 + p.i6xz * t52;
-    let t130 = p.i6xy * t42 + p.i6yy * t51 + p.i6yz * t52;
-    let t131 = p.i6xz * t42 + p.i6yz * t51 + p.i6zz * t52;
+    let t119 = p.m5 * fma(t109, t109, fma(t108, t108, t107 * t107));
+    let t120 = fma(-t42, t56, t45 * t53);
+    let t121 = fma(-t45, t50, t39 * t56);
+    let t122 = fma(-t39, t53, t42 * t50);
+    let t123 = fma(p.c6z, t49, fma(p.c6y, t48, fma(p.c6x, t39, t50)));
+    let t124 = fma(p.c6z, t52, fma(p.c6y, t51, fma(p.c6x, t42, t53)));
+    let t125 = fma(p.c6z, t55, fma(p.c6y, t54, fma(p.c6x, t45, t56)));
+    let t126 = fma(p.i6xz, t49, fma(p.i6xy, t48, p.i6xx * t39));
+    let t127 = fma(p.i6yz, t49, fma(p.i6yy, t48, p.i6xy * t39));
+    let t128 = fma(p.i6zz, t49, fma(p.i6yz, t48, p.i6xz * t39));
+    let t129 = fma(p.i6xz, t52, fma(p.i6xy, t51, p.i6xx * t42));
+    let t130 = fma(p.i6yz, t52, fma(p.i6yy, t51, p.i6xy * t42));
+    let t131 = fma(p.i6zz, t52, fma(p.i6yz, t51, p.i6xz * t42));
     let t132 = p.m6 * t123;
     let t133 = p.m6 * t124;
     let t134 = p.m6 * t125;
-    let t135 = p.m6 * (t123 * t123 + t124 * t124 + t125 * t125);
-    let t136 = (t39 * t126 + t48 * t127 + t49 * t128) - t123 * t132 + t135;
-    let t137 = (t42 * t126 + t51 * t127 + t52 * t128) - t124 * t132;
-    let t138 = (t45 * t126 + t54 * t127 + t55 * t128) - t125 * t132;
-    let t139 = (t42 * t129 + t51 * t130 + t52 * t131) + t135 - t124 * t133;
-    let t140 = (t45 * t129 + t54 * t130 + t55 * t131) - t125 * t133;
-    let t141 = (t45 * (p.i6xx * t45 + p.i6xy * t54 + p.i6xz * t55)
-        + t54 * (p.i6xy * t45 + p.i6yy * t54 + p.i6yz * t55)
-        + t55 * (p.i6xz * t45 + p.i6yz * t54 + p.i6zz * t55)) + t135 - t125 * t134;
-    let t142 = t39 * t136 + t42 * t137 + t45 * t138 + t122 * t133 - t121 * t134;
-    let t143 = t39 * t137 + t42 * t139 + t45 * t140 + t120 * t134 - t122 * t132;
-    let t144 = t39 * t138 + t42 * t140 + t45 * t141 + t121 * t132 - t120 * t133;
-    let t145 = p.m6 * t120 - t45 * t133 + t42 * t134;
-    let t146 = p.m6 * t121 - t39 * t134 + t45 * t132;
-    let t147 = p.m6 * t122 - t42 * t132 + t39 * t133;
+    let t135 = p.m6 * fma(t125, t125, fma(t124, t124, t123 * t123));
+    let t136 = fma(-t123, t132, fma(t49, t128, fma(t48, t127, t39 * t126))) + t135;
+    let t137 = fma(-t124, t132, fma(t52, t128, fma(t51, t127, t42 * t126)));
+    let t138 = fma(-t125, t132, fma(t55, t128, fma(t54, t127, t45 * t126)));
+    let t139 = fma(-t124, t133, fma(t52, t131, fma(t51, t130, t42 * t129)) + t135);
+    let t140 = fma(-t125, t133, fma(t55, t131, fma(t54, t130, t45 * t129)));
+    let t141 = fma(
+        -t125,
+        t134,
+        fma(
+            t55,
+            fma(p.i6zz, t55, fma(p.i6yz, t54, p.i6xz * t45)),
+            fma(
+                t54,
+                fma(p.i6yz, t55, fma(p.i6yy, t54, p.i6xy * t45)),
+                t45 * fma(p.i6xz, t55, fma(p.i6xy, t54, p.i6xx * t45)),
+            ),
+        ) + t135,
+    );
+    let t0_f = fma(t122, t133, fma(t45, t138, fma(t42, t137, t39 * t136)));
+    let t142 = fma(-t121, t134, t0_f);
+    let t1_f = fma(t120, t134, fma(t45, t140, fma(t42, t139, t39 * t137)));
+    let t143 = fma(-t122, t132, t1_f);
+    let t2_f = fma(t121, t132, fma(t45, t141, fma(t42, t140, t39 * t138)));
+    let t144 = fma(-t120, t133, t2_f);
+    let t145 = fma(t42, t134, fma(-t45, t133, p.m6 * t120));
+    let t146 = fma(t45, t132, fma(-t39, t134, p.m6 * t121));
+    let t147 = fma(t39, t133, fma(-t42, t132, p.m6 * t122));
     let t148 = p.m5 + p.m6;
     let t149 = t116 + t132;
     let t150 = t117 + t133;
     let t151 = t118 + t134;
-    let t152 = ((t39 * t110 + t40 * t111 + t31 * t112) - t107 * t116 + t119) + t136;
-    let t153 = ((t42 * t110 + t43 * t111 + t34 * t112) - t108 * t116) + t137;
-    let t154 = ((t45 * t110 + t46 * t111 + t37 * t112) - t109 * t116) + t138;
-    let t155 = ((t42 * t113 + t43 * t114 + t34 * t115) + t119 - t108 * t117) + t139;
-    let t156 = ((t45 * t113 + t46 * t114 + t37 * t115) - t109 * t117) + t140;
-    let t157 = ((t45 * (p.i5xx * t45 + p.i5xy * t46 + p.i5xz * t37)
-        + t46 * (p.i5xy * t45 + p.i5yy * t46 + p.i5yz * t37)
-        + t37 * (p.i5xz * t45 + p.i5yz * t46 + p.i5zz * t37)) + t119 - t109 * t118)
-        + t141;
-    let t158 = t31 * t152 + t34 * t153 + t37 * t154 + t106 * t150 - t105 * t151;
-    let t159 = t31 * t153 + t34 * t155 + t37 * t156 + t104 * t151 - t106 * t149;
-    let t160 = t31 * t154 + t34 * t156 + t37 * t157 + t105 * t149 - t104 * t150;
-    let t161 = t104 * t148 - t37 * t150 + t34 * t151;
-    let t162 = t105 * t148 - t31 * t151 + t37 * t149;
-    let t163 = t106 * t148 - t34 * t149 + t31 * t150;
+    let t152 = fma(-t107, t116, fma(t31, t112, fma(t40, t111, t39 * t110))) + t119
+        + t136;
+    let t153 = fma(-t108, t116, fma(t34, t112, fma(t43, t111, t42 * t110))) + t137;
+    let t154 = fma(-t109, t116, fma(t37, t112, fma(t46, t111, t45 * t110))) + t138;
+    let t155 = fma(-t108, t117, fma(t34, t115, fma(t43, t114, t42 * t113)) + t119)
+        + t139;
+    let t156 = fma(-t109, t117, fma(t37, t115, fma(t46, t114, t45 * t113))) + t140;
+    let t157 = fma(
+        -t109,
+        t118,
+        fma(
+            t37,
+            fma(p.i5zz, t37, fma(p.i5yz, t46, p.i5xz * t45)),
+            fma(
+                t46,
+                fma(p.i5yz, t37, fma(p.i5yy, t46, p.i5xy * t45)),
+                t45 * fma(p.i5xz, t37, fma(p.i5xy, t46, p.i5xx * t45)),
+            ),
+        ) + t119,
+    ) + t141;
+    let t3_f = fma(t106, t150, fma(t37, t154, fma(t34, t153, t31 * t152)));
+    let t158 = fma(-t105, t151, t3_f);
+    let t4_f = fma(t104, t151, fma(t37, t156, fma(t34, t155, t31 * t153)));
+    let t159 = fma(-t106, t149, t4_f);
+    let t5_f = fma(t105, t149, fma(t37, t157, fma(t34, t156, t31 * t154)));
+    let t160 = fma(-t104, t150, t5_f);
+    let t161 = fma(t34, t151, fma(-t37, t150, t104 * t148));
+    let t162 = fma(t37, t149, fma(-t31, t151, t105 * t148));
+    let t163 = fma(t31, t150, fma(-t34, t149, t106 * t148));
     let t164 = p.m4 + t148;
     let t165 = t100 + t149;
     let t166 = t101 + t150;
     let t167 = t102 + t151;
-    let t168 = ((t30 * t95 + t12 * t96 + t31 * t97) - t92 * t100 + t103) + t152;
-    let t169 = ((t33 * t95 + t11 * t96 + t34 * t97) - t93 * t100) + t153;
-    let t170 = ((t36 * t95 + t37 * t97) - t94 * t100) + t154;
-    let t171 = ((t33 * t98 + t11 * (p.i4xy * t33 + p.i4yy * t11 + p.i4yz * t34)
-        + t34 * t99) + t103 - t93 * t101) + t155;
-    let t172 = ((t36 * t98 + t37 * t99) - t94 * t101) + t156;
-    let t173 = t12 * t170 + t11 * t172 + t90 * t165 - t89 * t166;
-    let t174 = t89 * t164 + t11 * t167;
-    let t175 = t90 * t164 - t12 * t167;
-    let t176 = t91 * t164 - t11 * t165 + t12 * t166;
+    let t168 = fma(-t92, t100, fma(t31, t97, fma(t12, t96, t30 * t95))) + t103 + t152;
+    let t169 = fma(-t93, t100, fma(t34, t97, fma(t11, t96, t33 * t95))) + t153;
+    let t170 = fma(-t94, t100, fma(t37, t97, t36 * t95)) + t154;
+    let t171 = fma(
+        -t93,
+        t101,
+        fma(
+            t34,
+            t99,
+            fma(t11, fma(p.i4yz, t34, fma(p.i4yy, t11, p.i4xy * t33)), t33 * t98),
+        ) + t103,
+    ) + t155;
+    let t172 = fma(-t94, t101, fma(t37, t99, t36 * t98)) + t156;
+    let t173 = fma(-t89, t166, fma(t90, t165, fma(t11, t172, t12 * t170)));
+    let t174 = fma(t11, t167, t89 * t164);
+    let t175 = fma(-t12, t167, t90 * t164);
+    let t176 = fma(t12, t166, fma(-t11, t165, t91 * t164));
     let t177 = p.m3 + t164;
     let t178 = t85 + t165;
     let t179 = t86 + t166;
     let t180 = t87 + t167;
-    let t181 = ((t21 * t80 + t12 * t81 + t22 * t82) - t77 * t85 + t88) + t168;
-    let t182 = ((t24 * t80 + t11 * t81 + t25 * t82) - t78 * t85) + t169;
-    let t183 = ((t27 * t80 + t28 * t82) - t79 * t85) + t170;
-    let t184 = ((t24 * t83 + t11 * (p.i3xy * t24 + p.i3yy * t11 + p.i3yz * t25)
-        + t25 * t84) + t88 - t78 * t86) + t171;
-    let t185 = ((t27 * t83 + t28 * t84) - t79 * t86) + t172;
-    let t186 = t12 * t183 + t11 * t185 + t75 * t178 - t74 * t179;
-    let t187 = t74 * t177 + t11 * t180;
-    let t188 = t75 * t177 - t12 * t180;
+    let t181 = fma(-t77, t85, fma(t22, t82, fma(t12, t81, t21 * t80))) + t88 + t168;
+    let t182 = fma(-t78, t85, fma(t25, t82, fma(t11, t81, t24 * t80))) + t169;
+    let t183 = fma(-t79, t85, fma(t28, t82, t27 * t80)) + t170;
+    let t184 = fma(
+        -t78,
+        t86,
+        fma(
+            t25,
+            t84,
+            fma(t11, fma(p.i3yz, t25, fma(p.i3yy, t11, p.i3xy * t24)), t24 * t83),
+        ) + t88,
+    ) + t171;
+    let t185 = fma(-t79, t86, fma(t28, t84, t27 * t83)) + t172;
+    let t186 = fma(-t74, t179, fma(t75, t178, fma(t11, t185, t12 * t183)));
+    let t187 = fma(t11, t180, t74 * t177);
+    let t188 = fma(-t12, t180, t75 * t177);
     let t189 = p.m2 + t177;
     let t190 = t72 + t180;
-    let t191 = ((t16 * t65 + t11 * t66 + t17 * t67) - t63 * t70) + t182;
-    let t192 = t12 * (((t18 * t65 + t19 * t67) - t64 * t70) + t183)
-        + t11 * (((t18 * t68 + t19 * t69) - t64 * t71) + t185) + t61 * (t70 + t178)
-        - t60 * (t71 + t179);
-    let t193 = t12 * (t12 * t181 + t11 * t182 + t76 * t179 - t75 * t180);
-    let t194 = t11 * (t12 * t182 + t11 * t184 + t74 * t180 - t76 * t178);
-    let t195 = t193 + t194 + t60 * t187 + t61 * t188;
-    let t196 = t12 * (t12 * t168 + t11 * t169 + t91 * t166 - t90 * t167);
-    let t197 = t11 * (t12 * t169 + t11 * t171 + t89 * t167 - t91 * t165);
-    let t198 = t196 + t197 + t60 * t174 + t61 * t175;
+    let t191 = fma(-t63, t70, fma(t17, t67, fma(t11, t66, t16 * t65))) + t182;
+    let t192 = fma(
+        -t60,
+        t71 + t179,
+        fma(
+            t61,
+            t70 + t178,
+            fma(
+                t11,
+                fma(-t64, t71, fma(t19, t69, t18 * t68)) + t185,
+                t12 * (fma(-t64, t70, fma(t19, t67, t18 * t65)) + t183),
+            ),
+        ),
+    );
+    let t193 = t12 * fma(-t75, t180, fma(t76, t179, fma(t11, t182, t12 * t181)));
+    let t194 = t11 * fma(-t76, t178, fma(t74, t180, fma(t11, t184, t12 * t182)));
+    let t195 = fma(t61, t188, fma(t60, t187, t193 + t194));
+    let t196 = t12 * fma(-t90, t167, fma(t91, t166, fma(t11, t169, t12 * t168)));
+    let t197 = t11 * fma(-t91, t165, fma(t89, t167, fma(t11, t171, t12 * t169)));
+    let t198 = fma(t61, t175, fma(t60, t174, t196 + t197));
     let t199 = t12 * t158;
     let t200 = t11 * t159;
-    let t201 = t199 + t200 + t60 * t161 + t61 * t162;
+    let t201 = fma(t61, t162, fma(t60, t161, t199 + t200));
     let t202 = t12 * t142;
     let t203 = t11 * t143;
-    let t204 = t202 + t203 + t60 * t145 + t61 * t146;
-    let t205 = t196 + t197 + t74 * t174 + t75 * t175 + t76 * t176;
-    let t206 = t199 + t200 + t74 * t161 + t75 * t162 + t76 * t163;
-    let t207 = t202 + t203 + t74 * t145 + t75 * t146 + t76 * t147;
-    let t208 = t199 + t200 + t89 * t161 + t90 * t162 + t91 * t163;
-    let t209 = t202 + t203 + t89 * t145 + t90 * t146 + t91 * t147;
-    let t210 = t31 * t142 + t34 * t143 + t37 * t144 + t104 * t145 + t105 * t146
-        + t106 * t147;
+    let t204 = fma(t61, t146, fma(t60, t145, t202 + t203));
+    let t205 = fma(t76, t176, fma(t75, t175, fma(t74, t174, t196 + t197)));
+    let t206 = fma(t76, t163, fma(t75, t162, fma(t74, t161, t199 + t200)));
+    let t207 = fma(t76, t147, fma(t75, t146, fma(t74, t145, t202 + t203)));
+    let t208 = fma(t91, t163, fma(t90, t162, fma(t89, t161, t199 + t200)));
+    let t209 = fma(t91, t147, fma(t90, t146, fma(t89, t145, t202 + t203)));
+    let t6_f = fma(t104, t145, fma(t37, t144, fma(t34, t143, t31 * t142)));
+    let t210 = fma(t106, t147, fma(t105, t146, t6_f));
+    let t7_f = fma(t104, t161, fma(t37, t160, fma(t34, t159, t31 * t158)));
     [
         [
-            (p.i1zz + p.m1 * (t57 * t57 + t58 * t58 + t59 * t59) - t59 * (p.m1 * t59))
-                + (((t18 * (p.i2xx * t18 + p.i2xz * t19)
-                    + t19 * (p.i2xz * t18 + p.i2zz * t19)) + t73 - t64 * t72)
-                    + (((t27 * (p.i3xx * t27 + p.i3xz * t28)
-                        + t28 * (p.i3xz * t27 + p.i3zz * t28)) + t88 - t79 * t87)
-                        + (((t36 * (p.i4xx * t36 + p.i4xz * t37)
-                            + t37 * (p.i4xz * t36 + p.i4zz * t37)) + t103 - t94 * t102)
-                            + t157))),
+            fma(
+                -t59,
+                p.m1 * t59,
+                fma(p.m1, fma(t59, t59, fma(t58, t58, t57 * t57)), p.i1zz),
+            )
+                + (fma(
+                    -t64,
+                    t72,
+                    fma(
+                        t19,
+                        fma(p.i2zz, t19, p.i2xz * t18),
+                        t18 * fma(p.i2xz, t19, p.i2xx * t18),
+                    ) + t73,
+                )
+                    + (fma(
+                        -t79,
+                        t87,
+                        fma(
+                            t28,
+                            fma(p.i3zz, t28, p.i3xz * t27),
+                            t27 * fma(p.i3xz, t28, p.i3xx * t27),
+                        ) + t88,
+                    )
+                        + (fma(
+                            -t94,
+                            t102,
+                            fma(
+                                t37,
+                                fma(p.i4zz, t37, p.i4xz * t36),
+                                t36 * fma(p.i4xz, t37, p.i4xx * t36),
+                            ) + t103,
+                        ) + t157))),
             t192,
             t186,
             t173,
@@ -504,16 +580,50 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
         ],
         [
             t192,
-            t12
-                * (t12 * (((t14 * t65 + t12 * t66 + t15 * t67) - t62 * t70 + t73) + t181)
-                    + t11 * t191 - t61 * t190)
-                + t11
-                    * (t12 * t191
-                        + t11
-                            * (((t16 * t68
-                                + t11 * (p.i2xy * t16 + p.i2yy * t11 + p.i2yz * t17)
-                                + t17 * t69) + t73 - t63 * t71) + t184) + t60 * t190)
-                + t60 * (t60 * t189 + t11 * t190) + t61 * (t61 * t189 - t12 * t190),
+            fma(
+                t61,
+                fma(-t12, t190, t61 * t189),
+                fma(
+                    t60,
+                    fma(t11, t190, t60 * t189),
+                    fma(
+                        t11,
+                        fma(
+                            t60,
+                            t190,
+                            fma(
+                                t11,
+                                fma(
+                                    -t63,
+                                    t71,
+                                    fma(
+                                        t17,
+                                        t69,
+                                        fma(
+                                            t11,
+                                            fma(p.i2yz, t17, fma(p.i2yy, t11, p.i2xy * t16)),
+                                            t16 * t68,
+                                        ),
+                                    ) + t73,
+                                ) + t184,
+                                t12 * t191,
+                            ),
+                        ),
+                        t12
+                            * fma(
+                                -t61,
+                                t190,
+                                fma(
+                                    t11,
+                                    t191,
+                                    t12
+                                        * (fma(-t62, t70, fma(t15, t67, fma(t12, t66, t14 * t65)))
+                                            + t73 + t181),
+                                ),
+                            ),
+                    ),
+                ),
+            ),
             t195,
             t198,
             t201,
@@ -522,8 +632,11 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
         [
             t186,
             t195,
-            t193 + t194 + t74 * t187 + t75 * t188
-                + t76 * (t76 * t177 - t11 * t178 + t12 * t179),
+            fma(
+                t76,
+                fma(t12, t179, fma(-t11, t178, t76 * t177)),
+                fma(t75, t188, fma(t74, t187, t193 + t194)),
+            ),
             t205,
             t206,
             t207,
@@ -532,20 +645,19 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
             t173,
             t198,
             t205,
-            t196 + t197 + t89 * t174 + t90 * t175 + t91 * t176,
+            fma(t91, t176, fma(t90, t175, fma(t89, t174, t196 + t197))),
             t208,
             t209,
         ],
+        [t160, t201, t206, t208, fma(t106, t163, fma(t105, t162, t7_f)), t210],
         [
-            t160,
-            t201,
-            t206,
-            t208,
-            t31 * t158 + t34 * t159 + t37 * t160 + t104 * t161 + t105 * t162
-                + t106 * t163,
+            t144,
+            t204,
+            t207,
+            t209,
             t210,
+            fma(p.m6, fma(p.c6y, p.c6y, p.c6z * p.c6z), p.i6xx),
         ],
-        [t144, t204, t207, t209, t210, p.i6xx + p.m6 * (p.c6z * p.c6z + p.c6y * p.c6y)],
     ]
 }
 /// C(q, q̇) of eq. 1, derived from M by the Christoffel symbols of the first kind, C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ (Ṁ − 2C skew-symmetric, Property 2).
@@ -587,46 +699,46 @@ pub fn coriolis_matrix(
     let t18 = -t2;
     let t19 = t1;
     let t20 = p.o1z + p.o2z;
-    let t21 = t3 * t14 - t4 * t15;
-    let t22 = t4 * t14 + t3 * t15;
+    let t21 = fma(-t4, t15, t3 * t14);
+    let t22 = fma(t3, t15, t4 * t14);
     let t23 = p.o3x * t14;
-    let t24 = t3 * t16 - t4 * t17;
-    let t25 = t4 * t16 + t3 * t17;
+    let t24 = fma(-t4, t17, t3 * t16);
+    let t25 = fma(t3, t17, t4 * t16);
     let t26 = p.o3x * t16;
-    let t27 = t3 * t18 - t4 * t19;
-    let t28 = t4 * t18 + t3 * t19;
-    let t29 = t20 + p.o3x * t18;
-    let t30 = t5 * t21 - t6 * t22;
-    let t31 = t6 * t21 + t5 * t22;
-    let t32 = t23 + p.o4x * t21 + p.o4z * t22;
-    let t33 = t5 * t24 - t6 * t25;
-    let t34 = t6 * t24 + t5 * t25;
-    let t35 = t26 + p.o4x * t24 + p.o4z * t25;
-    let t36 = t5 * t27 - t6 * t28;
-    let t37 = t6 * t27 + t5 * t28;
-    let t38 = t29 + p.o4x * t27 + p.o4z * t28;
-    let t39 = t7 * t30 + t8 * t12;
-    let t40 = t7 * t12 - t8 * t30;
-    let t41 = t32 + p.o5x * t30;
-    let t42 = t7 * t33 + t8 * t11;
-    let t43 = t7 * t11 - t8 * t33;
-    let t44 = t35 + p.o5x * t33;
+    let t27 = fma(-t4, t19, t3 * t18);
+    let t28 = fma(t3, t19, t4 * t18);
+    let t29 = fma(p.o3x, t18, t20);
+    let t30 = fma(-t6, t22, t5 * t21);
+    let t31 = fma(t5, t22, t6 * t21);
+    let t32 = fma(p.o4z, t22, fma(p.o4x, t21, t23));
+    let t33 = fma(-t6, t25, t5 * t24);
+    let t34 = fma(t5, t25, t6 * t24);
+    let t35 = fma(p.o4z, t25, fma(p.o4x, t24, t26));
+    let t36 = fma(-t6, t28, t5 * t27);
+    let t37 = fma(t5, t28, t6 * t27);
+    let t38 = fma(p.o4z, t28, fma(p.o4x, t27, t29));
+    let t39 = fma(t8, t12, t7 * t30);
+    let t40 = fma(-t8, t30, t7 * t12);
+    let t41 = fma(p.o5x, t30, t32);
+    let t42 = fma(t8, t11, t7 * t33);
+    let t43 = fma(-t8, t33, t7 * t11);
+    let t44 = fma(p.o5x, t33, t35);
     let t45 = t7 * t36;
     let t46 = -t8 * t36;
-    let t47 = t38 + p.o5x * t36;
-    let t48 = t9 * t40 + t10 * t31;
-    let t49 = t9 * t31 - t10 * t40;
-    let t50 = t41 + p.o6x * t39;
-    let t51 = t9 * t43 + t10 * t34;
-    let t52 = t9 * t34 - t10 * t43;
-    let t53 = t44 + p.o6x * t42;
-    let t54 = t9 * t46 + t10 * t37;
-    let t55 = t9 * t37 - t10 * t46;
-    let t56 = t47 + p.o6x * t45;
-    let t57 = p.i6yy - p.i6zz + p.m6 * (p.c6z * p.c6z - p.c6y * p.c6y);
-    let t58 = p.i6yz - p.m6 * p.c6y * p.c6z;
-    let t59 = p.c1x * t11 + p.c1y * t12;
-    let t60 = p.c1x * t13 + p.c1y * t11;
+    let t47 = fma(p.o5x, t36, t38);
+    let t48 = fma(t10, t31, t9 * t40);
+    let t49 = fma(-t10, t40, t9 * t31);
+    let t50 = fma(p.o6x, t39, t41);
+    let t51 = fma(t10, t34, t9 * t43);
+    let t52 = fma(-t10, t43, t9 * t34);
+    let t53 = fma(p.o6x, t42, t44);
+    let t54 = fma(t10, t37, t9 * t46);
+    let t55 = fma(-t10, t46, t9 * t37);
+    let t56 = fma(p.o6x, t45, t47);
+    let t57 = fma(p.m6, fma(-p.c6y, p.c6y, p.c6z * p.c6z), p.i6yy - p.i6zz);
+    let t58 = fma(-p.m6 * p.c6y, p.c6z, p.i6yz);
+    let t59 = fma(p.c1y, t12, p.c1x * t11);
+    let t60 = fma(p.c1y, t11, p.c1x * t13);
     let t61 = -t11 * t20;
     let t62 = t12 * t20;
     let t63 = dq2 * t12;
@@ -635,263 +747,303 @@ pub fn coriolis_matrix(
     let t66 = dq2 * t62;
     let t67 = -dq1 * t11;
     let t68 = dq1 * t12;
-    let t69 = t11 * t63 - t12 * t64;
+    let t69 = fma(-t12, t64, t11 * t63);
     let t70 = -dq1 * t62;
     let t71 = dq1 * t61;
-    let t72 = t62 * t63 - t61 * t64 + t11 * t65 - t12 * t66;
-    let t73 = p.c2x * t14 + p.c2y * t12 + p.c2z * t15;
-    let t74 = p.c2x * t16 + p.c2y * t11 + p.c2z * t17;
-    let t75 = t20 + p.c2x * t18 + p.c2z * t19;
-    let t76 = p.i2xx * t14 + p.i2xy * t12 + p.i2xz * t15;
-    let t77 = p.i2xy * t14 + p.i2yy * t12 + p.i2yz * t15;
-    let t78 = p.i2xz * t14 + p.i2yz * t12 + p.i2zz * t15;
-    let t79 = p.i2xx * t16 + p.i2xy * t11 + p.i2xz * t17;
-    let t80 = p.i2xz * t16 + p.i2yz * t11 + p.i2zz * t17;
-    let t81 = t14 * t76 + t12 * t77 + t15 * t78;
-    let t82 = t16 * t76 + t11 * t77 + t17 * t78;
-    let t83 = t18 * t76 + t19 * t78;
-    let t84 = t16 * t79 + t11 * (p.i2xy * t16 + p.i2yy * t11 + p.i2yz * t17) + t17 * t80;
-    let t85 = t18 * t79 + t19 * t80;
-    let t86 = t18 * (p.i2xx * t18 + p.i2xz * t19) + t19 * (p.i2xz * t18 + p.i2zz * t19);
+    let t72 = fma(-t12, t66, fma(t11, t65, fma(-t61, t64, t62 * t63)));
+    let t73 = fma(p.c2z, t15, fma(p.c2y, t12, p.c2x * t14));
+    let t74 = fma(p.c2z, t17, fma(p.c2y, t11, p.c2x * t16));
+    let t75 = fma(p.c2z, t19, fma(p.c2x, t18, t20));
+    let t76 = fma(p.i2xz, t15, fma(p.i2xy, t12, p.i2xx * t14));
+    let t77 = fma(p.i2yz, t15, fma(p.i2yy, t12, p.i2xy * t14));
+    let t78 = fma(p.i2zz, t15, fma(p.i2yz, t12, p.i2xz * t14));
+    let t79 = fma(p.i2xz, t17, fma(p.i2xy, t11, p.i2xx * t16));
+    let t80 = fma(p.i2zz, t17, fma(p.i2yz, t11, p.i2xz * t16));
+    let t81 = fma(t15, t78, fma(t12, t77, t14 * t76));
+    let t82 = fma(t17, t78, fma(t11, t77, t16 * t76));
+    let t83 = fma(t19, t78, t18 * t76);
+    let t84 = fma(
+        t17,
+        t80,
+        fma(t11, fma(p.i2yz, t17, fma(p.i2yy, t11, p.i2xy * t16)), t16 * t79),
+    );
+    let t85 = fma(t19, t80, t18 * t79);
+    let t86 = fma(
+        t19,
+        fma(p.i2zz, t19, p.i2xz * t18),
+        t18 * fma(p.i2xz, t19, p.i2xx * t18),
+    );
     let t87 = p.m2 * t73;
     let t88 = p.m2 * t74;
     let t89 = p.m2 * t75;
-    let t90 = p.m2 * (t73 * t73 + t74 * t74 + t75 * t75);
-    let t91 = t81 - t73 * t87 + t90;
-    let t92 = t82 - t74 * t87;
-    let t93 = t83 - t75 * t87;
-    let t94 = t84 + t90 - t74 * t88;
-    let t95 = t85 - t75 * t88;
-    let t96 = t86 + t90 - t75 * t89;
-    let t97 = t65 + t64 * t75 - dq1 * t74;
-    let t98 = t66 + dq1 * t73 - t63 * t75;
-    let t99 = t63 * t74 - t64 * t73;
+    let t90 = p.m2 * fma(t75, t75, fma(t74, t74, t73 * t73));
+    let t91 = fma(-t73, t87, t81) + t90;
+    let t92 = fma(-t74, t87, t82);
+    let t93 = fma(-t75, t87, t83);
+    let t94 = fma(-t74, t88, t84 + t90);
+    let t95 = fma(-t75, t88, t85);
+    let t96 = fma(-t75, t89, t86 + t90);
+    let t97 = fma(-dq1, t74, fma(t64, t75, t65));
+    let t98 = fma(-t63, t75, fma(dq1, t73, t66));
+    let t99 = fma(-t64, t73, t63 * t74);
     let t100 = t64 * t83;
     let t101 = dq1 * t82;
     let t102 = t63 * t85;
     let t103 = p.m2 * t97;
     let t104 = p.m2 * t98;
     let t105 = p.m2 * t99;
-    let t106 = p.m2 * (t73 * t97 + t74 * t98 + t75 * t99);
+    let t106 = p.m2 * fma(t75, t99, fma(t74, t98, t73 * t97));
     let t107 = -t11 * t29;
     let t108 = t12 * t29;
-    let t109 = t11 * t23 - t12 * t26;
-    let t110 = t63 + dq3 * t12;
-    let t111 = t64 + dq3 * t11;
-    let t112 = t65 + dq3 * t107;
-    let t113 = t66 + dq3 * t108;
+    let t109 = fma(-t12, t26, t11 * t23);
+    let t110 = fma(dq3, t12, t63);
+    let t111 = fma(dq3, t11, t64);
+    let t112 = fma(dq3, t107, t65);
+    let t113 = fma(dq3, t108, t66);
     let t114 = dq3 * t109;
-    let t115 = t11 * t110 - t12 * t111;
-    let t116 = t109 * t111 - dq1 * t108 - t11 * t114;
-    let t117 = dq1 * t107 - t109 * t110 + t12 * t114;
-    let t118 = t108 * t110 - t107 * t111 + t11 * t112 - t12 * t113;
-    let t119 = t23 + p.c3x * t21 + p.c3y * t12 + p.c3z * t22;
-    let t120 = t26 + p.c3x * t24 + p.c3y * t11 + p.c3z * t25;
-    let t121 = t29 + p.c3x * t27 + p.c3z * t28;
-    let t122 = p.i3xx * t21 + p.i3xy * t12 + p.i3xz * t22;
-    let t123 = p.i3xy * t21 + p.i3yy * t12 + p.i3yz * t22;
-    let t124 = p.i3xz * t21 + p.i3yz * t12 + p.i3zz * t22;
-    let t125 = p.i3xx * t24 + p.i3xy * t11 + p.i3xz * t25;
-    let t126 = p.i3xz * t24 + p.i3yz * t11 + p.i3zz * t25;
-    let t127 = t21 * t122 + t12 * t123 + t22 * t124;
-    let t128 = t24 * t122 + t11 * t123 + t25 * t124;
-    let t129 = t27 * t122 + t28 * t124;
-    let t130 = t24 * t125 + t11 * (p.i3xy * t24 + p.i3yy * t11 + p.i3yz * t25)
-        + t25 * t126;
-    let t131 = t27 * t125 + t28 * t126;
-    let t132 = t27 * (p.i3xx * t27 + p.i3xz * t28) + t28 * (p.i3xz * t27 + p.i3zz * t28);
+    let t115 = fma(-t12, t111, t11 * t110);
+    let t116 = fma(-t11, t114, fma(-dq1, t108, t109 * t111));
+    let t117 = fma(t12, t114, fma(-t109, t110, dq1 * t107));
+    let t118 = fma(-t12, t113, fma(t11, t112, fma(-t107, t111, t108 * t110)));
+    let t119 = fma(p.c3z, t22, fma(p.c3y, t12, fma(p.c3x, t21, t23)));
+    let t120 = fma(p.c3z, t25, fma(p.c3y, t11, fma(p.c3x, t24, t26)));
+    let t121 = fma(p.c3z, t28, fma(p.c3x, t27, t29));
+    let t122 = fma(p.i3xz, t22, fma(p.i3xy, t12, p.i3xx * t21));
+    let t123 = fma(p.i3yz, t22, fma(p.i3yy, t12, p.i3xy * t21));
+    let t124 = fma(p.i3zz, t22, fma(p.i3yz, t12, p.i3xz * t21));
+    let t125 = fma(p.i3xz, t25, fma(p.i3xy, t11, p.i3xx * t24));
+    let t126 = fma(p.i3zz, t25, fma(p.i3yz, t11, p.i3xz * t24));
+    let t127 = fma(t22, t124, fma(t12, t123, t21 * t122));
+    let t128 = fma(t25, t124, fma(t11, t123, t24 * t122));
+    let t129 = fma(t28, t124, t27 * t122);
+    let t130 = fma(
+        t25,
+        t126,
+        fma(t11, fma(p.i3yz, t25, fma(p.i3yy, t11, p.i3xy * t24)), t24 * t125),
+    );
+    let t131 = fma(t28, t126, t27 * t125);
+    let t132 = fma(
+        t28,
+        fma(p.i3zz, t28, p.i3xz * t27),
+        t27 * fma(p.i3xz, t28, p.i3xx * t27),
+    );
     let t133 = p.m3 * t119;
     let t134 = p.m3 * t120;
     let t135 = p.m3 * t121;
-    let t136 = p.m3 * (t119 * t119 + t120 * t120 + t121 * t121);
-    let t137 = t127 - t119 * t133 + t136;
-    let t138 = t128 - t120 * t133;
-    let t139 = t129 - t121 * t133;
-    let t140 = t130 + t136 - t120 * t134;
-    let t141 = t131 - t121 * t134;
-    let t142 = t132 + t136 - t121 * t135;
-    let t143 = t112 + t111 * t121 - dq1 * t120;
-    let t144 = t113 + dq1 * t119 - t110 * t121;
-    let t145 = t114 + t110 * t120 - t111 * t119;
+    let t136 = p.m3 * fma(t121, t121, fma(t120, t120, t119 * t119));
+    let t137 = fma(-t119, t133, t127) + t136;
+    let t138 = fma(-t120, t133, t128);
+    let t139 = fma(-t121, t133, t129);
+    let t140 = fma(-t120, t134, t130 + t136);
+    let t141 = fma(-t121, t134, t131);
+    let t142 = fma(-t121, t135, t132 + t136);
+    let t143 = fma(-dq1, t120, fma(t111, t121, t112));
+    let t144 = fma(-t110, t121, fma(dq1, t119, t113));
+    let t145 = fma(-t111, t119, fma(t110, t120, t114));
     let t146 = t111 * t129;
     let t147 = dq1 * t128;
     let t148 = t110 * t131;
     let t149 = p.m3 * t143;
     let t150 = p.m3 * t144;
     let t151 = p.m3 * t145;
-    let t152 = p.m3 * (t119 * t143 + t120 * t144 + t121 * t145);
+    let t152 = p.m3 * fma(t121, t145, fma(t120, t144, t119 * t143));
     let t153 = -t11 * t38;
     let t154 = t12 * t38;
-    let t155 = t11 * t32 - t12 * t35;
-    let t156 = t110 + dq4 * t12;
-    let t157 = t111 + dq4 * t11;
-    let t158 = t112 + dq4 * t153;
-    let t159 = t113 + dq4 * t154;
-    let t160 = t114 + dq4 * t155;
-    let t161 = t11 * t156 - t12 * t157;
-    let t162 = t155 * t157 - dq1 * t154 - t11 * t160;
-    let t163 = dq1 * t153 - t155 * t156 + t12 * t160;
-    let t164 = t154 * t156 - t153 * t157 + t11 * t158 - t12 * t159;
-    let t165 = t32 + p.c4x * t30 + p.c4y * t12 + p.c4z * t31;
-    let t166 = t35 + p.c4x * t33 + p.c4y * t11 + p.c4z * t34;
-    let t167 = t38 + p.c4x * t36 + p.c4z * t37;
-    let t168 = p.i4xx * t30 + p.i4xy * t12 + p.i4xz * t31;
-    let t169 = p.i4xy * t30 + p.i4yy * t12 + p.i4yz * t31;
-    let t170 = p.i4xz * t30 + p.i4yz * t12 + p.i4zz * t31;
-    let t171 = p.i4xx * t33 + p.i4xy * t11 + p.i4xz * t34;
-    let t172 = p.i4xz * t33 + p.i4yz * t11 + p.i4zz * t34;
-    let t173 = t30 * t168 + t12 * t169 + t31 * t170;
-    let t174 = t33 * t168 + t11 * t169 + t34 * t170;
-    let t175 = t36 * t168 + t37 * t170;
-    let t176 = t33 * t171 + t11 * (p.i4xy * t33 + p.i4yy * t11 + p.i4yz * t34)
-        + t34 * t172;
-    let t177 = t36 * t171 + t37 * t172;
-    let t178 = t36 * (p.i4xx * t36 + p.i4xz * t37) + t37 * (p.i4xz * t36 + p.i4zz * t37);
+    let t155 = fma(-t12, t35, t11 * t32);
+    let t156 = fma(dq4, t12, t110);
+    let t157 = fma(dq4, t11, t111);
+    let t158 = fma(dq4, t153, t112);
+    let t159 = fma(dq4, t154, t113);
+    let t160 = fma(dq4, t155, t114);
+    let t161 = fma(-t12, t157, t11 * t156);
+    let t162 = fma(-t11, t160, fma(-dq1, t154, t155 * t157));
+    let t163 = fma(t12, t160, fma(-t155, t156, dq1 * t153));
+    let t164 = fma(-t12, t159, fma(t11, t158, fma(-t153, t157, t154 * t156)));
+    let t165 = fma(p.c4z, t31, fma(p.c4y, t12, fma(p.c4x, t30, t32)));
+    let t166 = fma(p.c4z, t34, fma(p.c4y, t11, fma(p.c4x, t33, t35)));
+    let t167 = fma(p.c4z, t37, fma(p.c4x, t36, t38));
+    let t168 = fma(p.i4xz, t31, fma(p.i4xy, t12, p.i4xx * t30));
+    let t169 = fma(p.i4yz, t31, fma(p.i4yy, t12, p.i4xy * t30));
+    let t170 = fma(p.i4zz, t31, fma(p.i4yz, t12, p.i4xz * t30));
+    let t171 = fma(p.i4xz, t34, fma(p.i4xy, t11, p.i4xx * t33));
+    let t172 = fma(p.i4zz, t34, fma(p.i4yz, t11, p.i4xz * t33));
+    let t173 = fma(t31, t170, fma(t12, t169, t30 * t168));
+    let t174 = fma(t34, t170, fma(t11, t169, t33 * t168));
+    let t175 = fma(t37, t170, t36 * t168);
+    let t176 = fma(
+        t34,
+        t172,
+        fma(t11, fma(p.i4yz, t34, fma(p.i4yy, t11, p.i4xy * t33)), t33 * t171),
+    );
+    let t177 = fma(t37, t172, t36 * t171);
+    let t178 = fma(
+        t37,
+        fma(p.i4zz, t37, p.i4xz * t36),
+        t36 * fma(p.i4xz, t37, p.i4xx * t36),
+    );
     let t179 = p.m4 * t165;
     let t180 = p.m4 * t166;
     let t181 = p.m4 * t167;
-    let t182 = p.m4 * (t165 * t165 + t166 * t166 + t167 * t167);
-    let t183 = t173 - t165 * t179 + t182;
-    let t184 = t174 - t166 * t179;
-    let t185 = t175 - t167 * t179;
-    let t186 = t176 + t182 - t166 * t180;
-    let t187 = t177 - t167 * t180;
-    let t188 = t178 + t182 - t167 * t181;
-    let t189 = t158 + t157 * t167 - dq1 * t166;
-    let t190 = t159 + dq1 * t165 - t156 * t167;
-    let t191 = t160 + t156 * t166 - t157 * t165;
+    let t182 = p.m4 * fma(t167, t167, fma(t166, t166, t165 * t165));
+    let t183 = fma(-t165, t179, t173) + t182;
+    let t184 = fma(-t166, t179, t174);
+    let t185 = fma(-t167, t179, t175);
+    let t186 = fma(-t166, t180, t176 + t182);
+    let t187 = fma(-t167, t180, t177);
+    let t188 = fma(-t167, t181, t178 + t182);
+    let t189 = fma(-dq1, t166, fma(t157, t167, t158));
+    let t190 = fma(-t156, t167, fma(dq1, t165, t159));
+    let t191 = fma(-t157, t165, fma(t156, t166, t160));
     let t192 = t157 * t175;
     let t193 = dq1 * t174;
     let t194 = t156 * t177;
     let t195 = p.m4 * t189;
     let t196 = p.m4 * t190;
     let t197 = p.m4 * t191;
-    let t198 = p.m4 * (t165 * t189 + t166 * t190 + t167 * t191);
-    let t199 = t37 * t44 - t34 * t47;
-    let t200 = t31 * t47 - t37 * t41;
-    let t201 = t34 * t41 - t31 * t44;
-    let t202 = t156 + dq5 * t31;
-    let t203 = t157 + dq5 * t34;
-    let t204 = dq1 + dq5 * t37;
-    let t205 = t158 + dq5 * t199;
-    let t206 = t159 + dq5 * t200;
-    let t207 = t160 + dq5 * t201;
-    let t208 = t37 * t203 - t34 * t204;
-    let t209 = t31 * t204 - t37 * t202;
-    let t210 = t34 * t202 - t31 * t203;
-    let t211 = t201 * t203 - t200 * t204 + t37 * t206 - t34 * t207;
-    let t212 = t199 * t204 - t201 * t202 + t31 * t207 - t37 * t205;
-    let t213 = t200 * t202 - t199 * t203 + t34 * t205 - t31 * t206;
-    let t214 = t41 + p.c5x * t39 + p.c5z * t31;
-    let t215 = t44 + p.c5x * t42 + p.c5z * t34;
-    let t216 = t47 + p.c5x * t45 + p.c5z * t37;
-    let t217 = p.i5xx * t39 + p.i5xy * t40 + p.i5xz * t31;
-    let t218 = p.i5xy * t39 + p.i5yy * t40 + p.i5yz * t31;
-    let t219 = p.i5xz * t39 + p.i5yz * t40 + p.i5zz * t31;
-    let t220 = p.i5xx * t42 + p.i5xy * t43 + p.i5xz * t34;
-    let t221 = p.i5xy * t42 + p.i5yy * t43 + p.i5yz * t34;
-    let t222 = p.i5xz * t42 + p.i5yz * t43 + p.i5zz * t34;
-    let t223 = t39 * t217 + t40 * t218 + t31 * t219;
-    let t224 = t42 * t217 + t43 * t218 + t34 * t219;
-    let t225 = t45 * t217 + t46 * t218 + t37 * t219;
-    let t226 = t42 * t220 + t43 * t221 + t34 * t222;
-    let t227 = t45 * t220 + t46 * t221 + t37 * t222;
-    let t228 = t45 * (p.i5xx * t45 + p.i5xy * t46 + p.i5xz * t37)
-        + t46 * (p.i5xy * t45 + p.i5yy * t46 + p.i5yz * t37)
-        + t37 * (p.i5xz * t45 + p.i5yz * t46 + p.i5zz * t37);
+    let t198 = p.m4 * fma(t167, t191, fma(t166, t190, t165 * t189));
+    let t199 = fma(-t34, t47, t37 * t44);
+    let t200 = fma(-t37, t41, t31 * t47);
+    let t201 = fma(-t31, t44, t34 * t41);
+    let t202 = fma(dq5, t31, t156);
+    let t203 = fma(dq5, t34, t157);
+    let t204 = fma(dq5, t37, dq1);
+    let t205 = fma(dq5, t199, t158);
+    let t206 = fma(dq5, t200, t159);
+    let t207 = fma(dq5, t201, t160);
+    let t208 = fma(-t34, t204, t37 * t203);
+    let t209 = fma(-t37, t202, t31 * t204);
+    let t210 = fma(-t31, t203, t34 * t202);
+    let t211 = fma(-t34, t207, fma(t37, t206, fma(-t200, t204, t201 * t203)));
+    let t212 = fma(-t37, t205, fma(t31, t207, fma(-t201, t202, t199 * t204)));
+    let t213 = fma(-t31, t206, fma(t34, t205, fma(-t199, t203, t200 * t202)));
+    let t214 = fma(p.c5z, t31, fma(p.c5x, t39, t41));
+    let t215 = fma(p.c5z, t34, fma(p.c5x, t42, t44));
+    let t216 = fma(p.c5z, t37, fma(p.c5x, t45, t47));
+    let t217 = fma(p.i5xz, t31, fma(p.i5xy, t40, p.i5xx * t39));
+    let t218 = fma(p.i5yz, t31, fma(p.i5yy, t40, p.i5xy * t39));
+    let t219 = fma(p.i5zz, t31, fma(p.i5yz, t40, p.i5xz * t39));
+    let t220 = fma(p.i5xz, t34, fma(p.i5xy, t43, p.i5xx * t42));
+    let t221 = fma(p.i5yz, t34, fma(p.i5yy, t43, p.i5xy * t42));
+    let t222 = fma(p.i5zz, t34, fma(p.i5yz, t43, p.i5xz * t42));
+    let t223 = fma(t31, t219, fma(t40, t218, t39 * t217));
+    let t224 = fma(t34, t219, fma(t43, t218, t42 * t217));
+    let t225 = fma(t37, t219, fma(t46, t218, t45 * t217));
+    let t226 = fma(t34, t222, fma(t43, t221, t42 * t220));
+    let t227 = fma(t37, t222, fma(t46, t221, t45 * t220));
+    let t228 = fma(
+        t37,
+        fma(p.i5zz, t37, fma(p.i5yz, t46, p.i5xz * t45)),
+        fma(
+            t46,
+            fma(p.i5yz, t37, fma(p.i5yy, t46, p.i5xy * t45)),
+            t45 * fma(p.i5xz, t37, fma(p.i5xy, t46, p.i5xx * t45)),
+        ),
+    );
     let t229 = p.m5 * t214;
     let t230 = p.m5 * t215;
     let t231 = p.m5 * t216;
-    let t232 = p.m5 * (t214 * t214 + t215 * t215 + t216 * t216);
-    let t233 = t223 - t214 * t229 + t232;
-    let t234 = t224 - t215 * t229;
-    let t235 = t225 - t216 * t229;
-    let t236 = t226 + t232 - t215 * t230;
-    let t237 = t227 - t216 * t230;
-    let t238 = t228 + t232 - t216 * t231;
-    let t239 = t205 + t203 * t216 - t204 * t215;
-    let t240 = t206 + t204 * t214 - t202 * t216;
-    let t241 = t207 + t202 * t215 - t203 * t214;
+    let t232 = p.m5 * fma(t216, t216, fma(t215, t215, t214 * t214));
+    let t233 = fma(-t214, t229, t223) + t232;
+    let t234 = fma(-t215, t229, t224);
+    let t235 = fma(-t216, t229, t225);
+    let t236 = fma(-t215, t230, t226 + t232);
+    let t237 = fma(-t216, t230, t227);
+    let t238 = fma(-t216, t231, t228 + t232);
+    let t239 = fma(-t204, t215, fma(t203, t216, t205));
+    let t240 = fma(-t202, t216, fma(t204, t214, t206));
+    let t241 = fma(-t203, t214, fma(t202, t215, t207));
     let t242 = t203 * t225;
     let t243 = t204 * t224;
     let t244 = t202 * t227;
     let t245 = p.m5 * t239;
     let t246 = p.m5 * t240;
     let t247 = p.m5 * t241;
-    let t248 = p.m5 * (t214 * t239 + t215 * t240 + t216 * t241);
-    let t249 = t45 * t53 - t42 * t56;
-    let t250 = t39 * t56 - t45 * t50;
-    let t251 = t42 * t50 - t39 * t53;
-    let t252 = t202 + dq6 * t39;
-    let t253 = t203 + dq6 * t42;
-    let t254 = t204 + dq6 * t45;
-    let t255 = t205 + dq6 * t249;
-    let t256 = t206 + dq6 * t250;
-    let t257 = t207 + dq6 * t251;
-    let t258 = t45 * t253 - t42 * t254;
-    let t259 = t39 * t254 - t45 * t252;
-    let t260 = t42 * t252 - t39 * t253;
-    let t261 = t251 * t253 - t250 * t254 + t45 * t256 - t42 * t257;
-    let t262 = t249 * t254 - t251 * t252 + t39 * t257 - t45 * t255;
-    let t263 = t250 * t252 - t249 * t253 + t42 * t255 - t39 * t256;
-    let t264 = t50 + p.c6x * t39 + p.c6y * t48 + p.c6z * t49;
-    let t265 = t53 + p.c6x * t42 + p.c6y * t51 + p.c6z * t52;
-    let t266 = t56 + p.c6x * t45 + p.c6y * t54 + p.c6z * t55;
-    let t267 = p.i6xx * t39 + p.i6xy * t48 + p.i6xz * t49;
-    let t268 = p.i6xy * t39 + p.i6yy * t48 + p.i6yz * t49;
-    let t269 = p.i6xz * t39 + p.i6yz * t48 + p.i6zz * t49;
-    let t270 = p.i6xx * t42 + p.i6xy * t51 + p.i6xz * t52;
-    let t271 = p.i6xy * t42 + p.i6yy * t51 + p.i6yz * t52;
-    let t272 = p.i6xz * t42 + p.i6yz * t51 + p.i6zz * t52;
-    let t273 = t39 * t267 + t48 * t268 + t49 * t269;
-    let t274 = t42 * t267 + t51 * t268 + t52 * t269;
-    let t275 = t45 * t267 + t54 * t268 + t55 * t269;
-    let t276 = t42 * t270 + t51 * t271 + t52 * t272;
-    let t277 = t45 * t270 + t54 * t271 + t55 * t272;
-    let t278 = t45 * (p.i6xx * t45 + p.i6xy * t54 + p.i6xz * t55)
-        + t54 * (p.i6xy * t45 + p.i6yy * t54 + p.i6yz * t55)
-        + t55 * (p.i6xz * t45 + p.i6yz * t54 + p.i6zz * t55);
+    let t248 = p.m5 * fma(t216, t241, fma(t215, t240, t214 * t239));
+    let t249 = fma(-t42, t56, t45 * t53);
+    let t250 = fma(-t45, t50, t39 * t56);
+    let t251 = fma(-t39, t53, t42 * t50);
+    let t252 = fma(dq6, t39, t202);
+    let t253 = fma(dq6, t42, t203);
+    let t254 = fma(dq6, t45, t204);
+    let t255 = fma(dq6, t249, t205);
+    let t256 = fma(dq6, t250, t206);
+    let t257 = fma(dq6, t251, t207);
+    let t258 = fma(-t42, t254, t45 * t253);
+    let t259 = fma(-t45, t252, t39 * t254);
+    let t260 = fma(-t39, t253, t42 * t252);
+    let t261 = fma(-t42, t257, fma(t45, t256, fma(-t250, t254, t251 * t253)));
+    let t262 = fma(-t45, t255, fma(t39, t257, fma(-t251, t252, t249 * t254)));
+    let t263 = fma(-t39, t256, fma(t42, t255, fma(-t249, t253, t250 * t252)));
+    let t264 = fma(p.c6z, t49, fma(p.c6y, t48, fma(p.c6x, t39, t50)));
+    let t265 = fma(p.c6z, t52, fma(p.c6y, t51, fma(p.c6x, t42, t53)));
+    let t266 = fma(p.c6z, t55, fma(p.c6y, t54, fma(p.c6x, t45, t56)));
+    let t267 = fma(p.i6xz, t49, fma(p.i6xy, t48, p.i6xx * t39));
+    let t268 = fma(p.i6yz, t49, fma(p.i6yy, t48, p.i6xy * t39));
+    let t269 = fma(p.i6zz, t49, fma(p.i6yz, t48, p.i6xz * t39));
+    let t270 = fma(p.i6xz, t52, fma(p.i6xy, t51, p.i6xx * t42));
+    let t271 = fma(p.i6yz, t52, fma(p.i6yy, t51, p.i6xy * t42));
+    let t272 = fma(p.i6zz, t52, fma(p.i6yz, t51, p.i6xz * t42));
+    let t273 = fma(t49, t269, fma(t48, t268, t39 * t267));
+    let t274 = fma(t52, t269, fma(t51, t268, t42 * t267));
+    let t275 = fma(t55, t269, fma(t54, t268, t45 * t267));
+    let t276 = fma(t52, t272, fma(t51, t271, t42 * t270));
+    let t277 = fma(t55, t272, fma(t54, t271, t45 * t270));
+    let t278 = fma(
+        t55,
+        fma(p.i6zz, t55, fma(p.i6yz, t54, p.i6xz * t45)),
+        fma(
+            t54,
+            fma(p.i6yz, t55, fma(p.i6yy, t54, p.i6xy * t45)),
+            t45 * fma(p.i6xz, t55, fma(p.i6xy, t54, p.i6xx * t45)),
+        ),
+    );
     let t279 = p.m6 * t264;
     let t280 = p.m6 * t265;
     let t281 = p.m6 * t266;
-    let t282 = p.m6 * (t264 * t264 + t265 * t265 + t266 * t266);
-    let t283 = t273 - t264 * t279 + t282;
-    let t284 = t274 - t265 * t279;
-    let t285 = t275 - t266 * t279;
-    let t286 = t276 + t282 - t265 * t280;
-    let t287 = t277 - t266 * t280;
-    let t288 = t278 + t282 - t266 * t281;
-    let t289 = t255 + t253 * t266 - t254 * t265;
-    let t290 = t256 + t254 * t264 - t252 * t266;
-    let t291 = t257 + t252 * t265 - t253 * t264;
+    let t282 = p.m6 * fma(t266, t266, fma(t265, t265, t264 * t264));
+    let t283 = fma(-t264, t279, t273) + t282;
+    let t284 = fma(-t265, t279, t274);
+    let t285 = fma(-t266, t279, t275);
+    let t286 = fma(-t265, t280, t276 + t282);
+    let t287 = fma(-t266, t280, t277);
+    let t288 = fma(-t266, t281, t278 + t282);
+    let t289 = fma(-t254, t265, fma(t253, t266, t255));
+    let t290 = fma(-t252, t266, fma(t254, t264, t256));
+    let t291 = fma(-t253, t264, fma(t252, t265, t257));
     let t292 = t253 * t275;
     let t293 = t254 * t274;
     let t294 = t252 * t277;
     let t295 = p.m6 * t289;
     let t296 = p.m6 * t290;
     let t297 = p.m6 * t291;
-    let t298 = p.m6 * (t264 * t289 + t265 * t290 + t266 * t291);
-    let t299 = 2.0 * t292 - 2.0 * t293 + 2.0 * t298 - 2.0 * t264 * t295;
-    let t300 = t254 * t273 - t252 * t275 + t253 * t277 - t254 * t276 - t265 * t295
-        - t264 * t296;
-    let t301 = t252 * t274 - t253 * t273 + t253 * t278 - t254 * t277 - t266 * t295
-        - t264 * t297;
-    let t302 = 2.0 * t293 - 2.0 * t294 + 2.0 * t298 - 2.0 * t265 * t296;
-    let t303 = t252 * t276 - t253 * t274 + t254 * t275 - t252 * t278 - t266 * t296
-        - t265 * t297;
-    let t304 = 2.0 * t294 - 2.0 * t292 + 2.0 * t298 - 2.0 * t266 * t297;
-    let t305 = t252 * t283 + t253 * t284 + t254 * t285 + t257 * t280 - t256 * t281;
-    let t306 = t252 * t284 + t253 * t286 + t254 * t287 + t255 * t281 - t257 * t279;
-    let t307 = t252 * t285 + t253 * t287 + t254 * t288 + t256 * t279 - t255 * t280;
-    let t308 = p.m6 * t255 - t254 * t280 + t253 * t281;
-    let t309 = p.m6 * t256 - t252 * t281 + t254 * t279;
-    let t310 = p.m6 * t257 - t253 * t279 + t252 * t280;
-    let t311 = t39 * t283 + t42 * t284 + t45 * t285 + t251 * t280 - t250 * t281;
-    let t312 = t39 * t284 + t42 * t286 + t45 * t287 + t249 * t281 - t251 * t279;
-    let t313 = t39 * t285 + t42 * t287 + t45 * t288 + t250 * t279 - t249 * t280;
-    let t314 = p.m6 * t249 - t45 * t280 + t42 * t281;
-    let t315 = p.m6 * t250 - t39 * t281 + t45 * t279;
-    let t316 = p.m6 * t251 - t42 * t279 + t39 * t280;
+    let t298 = p.m6 * fma(t266, t291, fma(t265, t290, t264 * t289));
+    let t299 = fma(-2.0 * t264, t295, fma(2.0, t298, fma(-2.0, t293, 2.0 * t292)));
+    let t0_f = fma(-t254, t276, fma(t253, t277, fma(-t252, t275, t254 * t273)));
+    let t300 = fma(-t264, t296, fma(-t265, t295, t0_f));
+    let t1_f = fma(-t254, t277, fma(t253, t278, fma(-t253, t273, t252 * t274)));
+    let t301 = fma(-t264, t297, fma(-t266, t295, t1_f));
+    let t302 = fma(-2.0 * t265, t296, fma(2.0, t298, fma(-2.0, t294, 2.0 * t293)));
+    let t2_f = fma(-t252, t278, fma(t254, t275, fma(-t253, t274, t252 * t276)));
+    let t303 = fma(-t265, t297, fma(-t266, t296, t2_f));
+    let t304 = fma(-2.0 * t266, t297, fma(2.0, t298, fma(-2.0, t292, 2.0 * t294)));
+    let t3_f = fma(t257, t280, fma(t254, t285, fma(t253, t284, t252 * t283)));
+    let t305 = fma(-t256, t281, t3_f);
+    let t4_f = fma(t255, t281, fma(t254, t287, fma(t253, t286, t252 * t284)));
+    let t306 = fma(-t257, t279, t4_f);
+    let t5_f = fma(t256, t279, fma(t254, t288, fma(t253, t287, t252 * t285)));
+    let t307 = fma(-t255, t280, t5_f);
+    let t308 = fma(t253, t281, fma(-t254, t280, p.m6 * t255));
+    let t309 = fma(t254, t279, fma(-t252, t281, p.m6 * t256));
+    let t310 = fma(t252, t280, fma(-t253, t279, p.m6 * t257));
+    let t6_f = fma(t251, t280, fma(t45, t285, fma(t42, t284, t39 * t283)));
+    let t311 = fma(-t250, t281, t6_f);
+    let t7_f = fma(t249, t281, fma(t45, t287, fma(t42, t286, t39 * t284)));
+    let t312 = fma(-t251, t279, t7_f);
+    let t8_f = fma(t250, t279, fma(t45, t288, fma(t42, t287, t39 * t285)));
+    let t313 = fma(-t249, t280, t8_f);
+    let t314 = fma(t42, t281, fma(-t45, t280, p.m6 * t249));
+    let t315 = fma(t45, t279, fma(-t39, t281, p.m6 * t250));
+    let t316 = fma(t39, t280, fma(-t42, t279, p.m6 * t251));
     let t317 = t39 * t299;
     let t318 = t42 * t300;
     let t319 = t45 * t301;
@@ -931,30 +1083,39 @@ pub fn coriolis_matrix(
     let t353 = t39 * t310;
     let t354 = t39 * t309;
     let t355 = t42 * t308;
-    let t356 = t258 * t283 + t259 * t284 + t260 * t285 + t263 * t280 - t262 * t281
-        + 0.5 * t317 + 0.5 * t318 + 0.5 * t319 + 0.5 * t326 - 0.5 * t327 + 0.5 * t338
-        - 0.5 * t339 + 0.5 * t344 - 0.5 * t345;
-    let t357 = t258 * t284 + t259 * t286 + t260 * t287 + t261 * t281 - t263 * t279
-        + 0.5 * t320 + 0.5 * t321 + 0.5 * t322 + 0.5 * t328 - 0.5 * t329 + 0.5 * t340
-        - 0.5 * t341 + 0.5 * t346 - 0.5 * t347;
-    let t358 = t258 * t285 + t259 * t287 + t260 * t288 + t262 * t279 - t261 * t280
-        + 0.5 * t323 + 0.5 * t324 + 0.5 * t325 + 0.5 * t330 - 0.5 * t331 + 0.5 * t342
-        - 0.5 * t343 + 0.5 * t348 - 0.5 * t349;
-    let t359 = p.m6 * t261 - t260 * t280 + t259 * t281 - 0.5 * t332 + 0.5 * t333
-        + 0.5 * t350 - 0.5 * t351;
-    let t360 = p.m6 * t262 - t258 * t281 + t260 * t279 - 0.5 * t334 + 0.5 * t335
-        + 0.5 * t352 - 0.5 * t353;
-    let t361 = p.m6 * t263 - t259 * t279 + t258 * t280 - 0.5 * t336 + 0.5 * t337
-        + 0.5 * t354 - 0.5 * t355;
-    let t362 = 0.5 * t317 + 0.5 * t318 + 0.5 * t319 + 0.5 * t326 - 0.5 * t327
-        - 0.5 * t338 + 0.5 * t339 - 0.5 * t344 + 0.5 * t345;
-    let t363 = 0.5 * t320 + 0.5 * t321 + 0.5 * t322 + 0.5 * t328 - 0.5 * t329
-        - 0.5 * t340 + 0.5 * t341 - 0.5 * t346 + 0.5 * t347;
-    let t364 = 0.5 * t323 + 0.5 * t324 + 0.5 * t325 + 0.5 * t330 - 0.5 * t331
-        - 0.5 * t342 + 0.5 * t343 - 0.5 * t348 + 0.5 * t349;
-    let t365 = 0.5 * t333 - 0.5 * t332 - 0.5 * t350 + 0.5 * t351;
-    let t366 = 0.5 * t335 - 0.5 * t334 - 0.5 * t352 + 0.5 * t353;
-    let t367 = 0.5 * t337 - 0.5 * t336 - 0.5 * t354 + 0.5 * t355;
+    let t9_f = fma(t263, t280, fma(t260, t285, fma(t259, t284, t258 * t283)));
+    let t10_f = fma(0.5, t318, fma(0.5, t317, fma(-t262, t281, t9_f)));
+    let t11_f = fma(-0.5, t327, fma(0.5, t326, fma(0.5, t319, t10_f)));
+    let t12_f = fma(0.5, t344, fma(-0.5, t339, fma(0.5, t338, t11_f)));
+    let t356 = fma(-0.5, t345, t12_f);
+    let t13_f = fma(t261, t281, fma(t260, t287, fma(t259, t286, t258 * t284)));
+    let t14_f = fma(0.5, t321, fma(0.5, t320, fma(-t263, t279, t13_f)));
+    let t15_f = fma(-0.5, t329, fma(0.5, t328, fma(0.5, t322, t14_f)));
+    let t16_f = fma(0.5, t346, fma(-0.5, t341, fma(0.5, t340, t15_f)));
+    let t357 = fma(-0.5, t347, t16_f);
+    let t17_f = fma(t262, t279, fma(t260, t288, fma(t259, t287, t258 * t285)));
+    let t18_f = fma(0.5, t324, fma(0.5, t323, fma(-t261, t280, t17_f)));
+    let t19_f = fma(-0.5, t331, fma(0.5, t330, fma(0.5, t325, t18_f)));
+    let t20_f = fma(0.5, t348, fma(-0.5, t343, fma(0.5, t342, t19_f)));
+    let t358 = fma(-0.5, t349, t20_f);
+    let t21_f = fma(-0.5, t332, fma(t259, t281, fma(-t260, t280, p.m6 * t261)));
+    let t359 = fma(-0.5, t351, fma(0.5, t350, fma(0.5, t333, t21_f)));
+    let t22_f = fma(-0.5, t334, fma(t260, t279, fma(-t258, t281, p.m6 * t262)));
+    let t360 = fma(-0.5, t353, fma(0.5, t352, fma(0.5, t335, t22_f)));
+    let t23_f = fma(-0.5, t336, fma(t258, t280, fma(-t259, t279, p.m6 * t263)));
+    let t361 = fma(-0.5, t355, fma(0.5, t354, fma(0.5, t337, t23_f)));
+    let t24_f = fma(0.5, t326, fma(0.5, t319, fma(0.5, t318, 0.5 * t317)));
+    let t25_f = fma(0.5, t339, fma(-0.5, t338, fma(-0.5, t327, t24_f)));
+    let t362 = fma(0.5, t345, fma(-0.5, t344, t25_f));
+    let t26_f = fma(0.5, t328, fma(0.5, t322, fma(0.5, t321, 0.5 * t320)));
+    let t27_f = fma(0.5, t341, fma(-0.5, t340, fma(-0.5, t329, t26_f)));
+    let t363 = fma(0.5, t347, fma(-0.5, t346, t27_f));
+    let t28_f = fma(0.5, t330, fma(0.5, t325, fma(0.5, t324, 0.5 * t323)));
+    let t29_f = fma(0.5, t343, fma(-0.5, t342, fma(-0.5, t331, t28_f)));
+    let t364 = fma(0.5, t349, fma(-0.5, t348, t29_f));
+    let t365 = fma(0.5, t351, fma(-0.5, t350, fma(-0.5, t332, 0.5 * t333)));
+    let t366 = fma(0.5, t353, fma(-0.5, t352, fma(-0.5, t334, 0.5 * t335)));
+    let t367 = fma(0.5, t355, fma(-0.5, t354, fma(-0.5, t336, 0.5 * t337)));
     let t368 = p.m5 + p.m6;
     let t369 = t229 + t279;
     let t370 = t230 + t280;
@@ -968,28 +1129,32 @@ pub fn coriolis_matrix(
     let t378 = t245 + t295;
     let t379 = t246 + t296;
     let t380 = t247 + t297;
-    let t381 = (2.0 * t242 - 2.0 * t243 + 2.0 * t248 - 2.0 * t214 * t245) + t299;
-    let t382 = (t204 * t223 - t202 * t225 + t203 * t227 - t204 * t226 - t215 * t245
-        - t214 * t246) + t300;
-    let t383 = (t202 * t224 - t203 * t223 + t203 * t228 - t204 * t227 - t216 * t245
-        - t214 * t247) + t301;
-    let t384 = (2.0 * t243 - 2.0 * t244 + 2.0 * t248 - 2.0 * t215 * t246) + t302;
-    let t385 = (t202 * t226 - t203 * t224 + t204 * t225 - t202 * t228 - t216 * t246
-        - t215 * t247) + t303;
-    let t386 = (2.0 * t244 - 2.0 * t242 + 2.0 * t248 - 2.0 * t216 * t247) + t304;
-    let t387 = (t202 * t233 + t203 * t234 + t204 * t235 + t207 * t230 - t206 * t231)
-        + t305;
-    let t388 = (t202 * t234 + t203 * t236 + t204 * t237 + t205 * t231 - t207 * t229)
-        + t306;
-    let t389 = (t202 * t235 + t203 * t237 + t204 * t238 + t206 * t229 - t205 * t230)
-        + t307;
-    let t390 = (p.m5 * t205 - t204 * t230 + t203 * t231) + t308;
-    let t391 = (p.m5 * t206 - t202 * t231 + t204 * t229) + t309;
-    let t392 = (p.m5 * t207 - t203 * t229 + t202 * t230) + t310;
-    let t393 = t31 * t374 + t34 * t376 + t37 * t377 + t200 * t369 - t199 * t370;
-    let t394 = t199 * t368 - t37 * t370 + t34 * t371;
-    let t395 = t200 * t368 - t31 * t371 + t37 * t369;
-    let t396 = t201 * t368 - t34 * t369 + t31 * t370;
+    let t381 = fma(-2.0 * t214, t245, fma(2.0, t248, fma(-2.0, t243, 2.0 * t242)))
+        + t299;
+    let t30_f = fma(-t204, t226, fma(t203, t227, fma(-t202, t225, t204 * t223)));
+    let t382 = fma(-t214, t246, fma(-t215, t245, t30_f)) + t300;
+    let t31_f = fma(-t204, t227, fma(t203, t228, fma(-t203, t223, t202 * t224)));
+    let t383 = fma(-t214, t247, fma(-t216, t245, t31_f)) + t301;
+    let t384 = fma(-2.0 * t215, t246, fma(2.0, t248, fma(-2.0, t244, 2.0 * t243)))
+        + t302;
+    let t32_f = fma(-t202, t228, fma(t204, t225, fma(-t203, t224, t202 * t226)));
+    let t385 = fma(-t215, t247, fma(-t216, t246, t32_f)) + t303;
+    let t386 = fma(-2.0 * t216, t247, fma(2.0, t248, fma(-2.0, t242, 2.0 * t244)))
+        + t304;
+    let t33_f = fma(t207, t230, fma(t204, t235, fma(t203, t234, t202 * t233)));
+    let t387 = fma(-t206, t231, t33_f) + t305;
+    let t34_f = fma(t205, t231, fma(t204, t237, fma(t203, t236, t202 * t234)));
+    let t388 = fma(-t207, t229, t34_f) + t306;
+    let t35_f = fma(t206, t229, fma(t204, t238, fma(t203, t237, t202 * t235)));
+    let t389 = fma(-t205, t230, t35_f) + t307;
+    let t390 = fma(t203, t231, fma(-t204, t230, p.m5 * t205)) + t308;
+    let t391 = fma(t204, t229, fma(-t202, t231, p.m5 * t206)) + t309;
+    let t392 = fma(t202, t230, fma(-t203, t229, p.m5 * t207)) + t310;
+    let t36_f = fma(t200, t369, fma(t37, t377, fma(t34, t376, t31 * t374)));
+    let t393 = fma(-t199, t370, t36_f);
+    let t394 = fma(t34, t371, fma(-t37, t370, t199 * t368));
+    let t395 = fma(t37, t369, fma(-t31, t371, t200 * t368));
+    let t396 = fma(t31, t370, fma(-t34, t369, t201 * t368));
     let t397 = t31 * t381;
     let t398 = t34 * t382;
     let t399 = t37 * t383;
@@ -1029,15 +1194,15 @@ pub fn coriolis_matrix(
     let t433 = t31 * t392;
     let t434 = t31 * t391;
     let t435 = t34 * t390;
-    let t436 = t211 * t368 - t210 * t370 + t209 * t371 - 0.5 * t412 + 0.5 * t413
-        + 0.5 * t430 - 0.5 * t431;
-    let t437 = t212 * t368 - t208 * t371 + t210 * t369 - 0.5 * t414 + 0.5 * t415
-        + 0.5 * t432 - 0.5 * t433;
-    let t438 = t213 * t368 - t209 * t369 + t208 * t370 - 0.5 * t416 + 0.5 * t417
-        + 0.5 * t434 - 0.5 * t435;
-    let t439 = 0.5 * t413 - 0.5 * t412 - 0.5 * t430 + 0.5 * t431;
-    let t440 = 0.5 * t415 - 0.5 * t414 - 0.5 * t432 + 0.5 * t433;
-    let t441 = 0.5 * t417 - 0.5 * t416 - 0.5 * t434 + 0.5 * t435;
+    let t37_f = fma(-0.5, t412, fma(t209, t371, fma(-t210, t370, t211 * t368)));
+    let t436 = fma(-0.5, t431, fma(0.5, t430, fma(0.5, t413, t37_f)));
+    let t38_f = fma(-0.5, t414, fma(t210, t369, fma(-t208, t371, t212 * t368)));
+    let t437 = fma(-0.5, t433, fma(0.5, t432, fma(0.5, t415, t38_f)));
+    let t39_f = fma(-0.5, t416, fma(t208, t370, fma(-t209, t369, t213 * t368)));
+    let t438 = fma(-0.5, t435, fma(0.5, t434, fma(0.5, t417, t39_f)));
+    let t439 = fma(0.5, t431, fma(-0.5, t430, fma(-0.5, t412, 0.5 * t413)));
+    let t440 = fma(0.5, t433, fma(-0.5, t432, fma(-0.5, t414, 0.5 * t415)));
+    let t441 = fma(0.5, t435, fma(-0.5, t434, fma(-0.5, t416, 0.5 * t417)));
     let t442 = p.m4 + t368;
     let t443 = t179 + t369;
     let t444 = t180 + t370;
@@ -1051,27 +1216,29 @@ pub fn coriolis_matrix(
     let t452 = t195 + t378;
     let t453 = t196 + t379;
     let t454 = t197 + t380;
-    let t455 = (2.0 * t192 - 2.0 * t193 + 2.0 * t198 - 2.0 * t165 * t195) + t381;
-    let t456 = (dq1 * t173 - t156 * t175 + t157 * t177 - dq1 * t176 - t166 * t195
-        - t165 * t196) + t382;
-    let t457 = (t156 * t174 - t157 * t173 + t157 * t178 - dq1 * t177 - t167 * t195
-        - t165 * t197) + t383;
-    let t458 = (2.0 * t193 - 2.0 * t194 + 2.0 * t198 - 2.0 * t166 * t196) + t384;
-    let t459 = (t156 * t176 - t157 * t174 + dq1 * t175 - t156 * t178 - t167 * t196
-        - t166 * t197) + t385;
-    let t460 = (t156 * t183 + t157 * t184 + dq1 * t185 + t160 * t180 - t159 * t181)
-        + t387;
-    let t461 = (t156 * t184 + t157 * t186 + dq1 * t187 + t158 * t181 - t160 * t179)
-        + t388;
-    let t462 = (t156 * t185 + t157 * t187 + dq1 * t188 + t159 * t179 - t158 * t180)
-        + t389;
-    let t463 = (p.m4 * t158 - dq1 * t180 + t157 * t181) + t390;
-    let t464 = (p.m4 * t159 - t156 * t181 + dq1 * t179) + t391;
-    let t465 = (p.m4 * t160 - t157 * t179 + t156 * t180) + t392;
-    let t466 = t12 * t448 + t11 * t450 + t154 * t443 - t153 * t444;
-    let t467 = t153 * t442 + t11 * t445;
-    let t468 = t154 * t442 - t12 * t445;
-    let t469 = t155 * t442 - t11 * t443 + t12 * t444;
+    let t455 = fma(-2.0 * t165, t195, fma(2.0, t198, fma(-2.0, t193, 2.0 * t192)))
+        + t381;
+    let t40_f = fma(-dq1, t176, fma(t157, t177, fma(-t156, t175, dq1 * t173)));
+    let t456 = fma(-t165, t196, fma(-t166, t195, t40_f)) + t382;
+    let t41_f = fma(-dq1, t177, fma(t157, t178, fma(-t157, t173, t156 * t174)));
+    let t457 = fma(-t165, t197, fma(-t167, t195, t41_f)) + t383;
+    let t458 = fma(-2.0 * t166, t196, fma(2.0, t198, fma(-2.0, t194, 2.0 * t193)))
+        + t384;
+    let t42_f = fma(-t156, t178, fma(dq1, t175, fma(-t157, t174, t156 * t176)));
+    let t459 = fma(-t166, t197, fma(-t167, t196, t42_f)) + t385;
+    let t43_f = fma(t160, t180, fma(dq1, t185, fma(t157, t184, t156 * t183)));
+    let t460 = fma(-t159, t181, t43_f) + t387;
+    let t44_f = fma(t158, t181, fma(dq1, t187, fma(t157, t186, t156 * t184)));
+    let t461 = fma(-t160, t179, t44_f) + t388;
+    let t45_f = fma(t159, t179, fma(dq1, t188, fma(t157, t187, t156 * t185)));
+    let t462 = fma(-t158, t180, t45_f) + t389;
+    let t463 = fma(t157, t181, fma(-dq1, t180, p.m4 * t158)) + t390;
+    let t464 = fma(dq1, t179, fma(-t156, t181, p.m4 * t159)) + t391;
+    let t465 = fma(t156, t180, fma(-t157, t179, p.m4 * t160)) + t392;
+    let t466 = fma(-t153, t444, fma(t154, t443, fma(t11, t450, t12 * t448)));
+    let t467 = fma(t11, t445, t153 * t442);
+    let t468 = fma(-t12, t445, t154 * t442);
+    let t469 = fma(t12, t444, fma(-t11, t443, t155 * t442));
     let t470 = t12 * t455;
     let t471 = t11 * t456;
     let t472 = t12 * t456;
@@ -1102,11 +1269,13 @@ pub fn coriolis_matrix(
     let t497 = t12 * t465;
     let t498 = t12 * t464;
     let t499 = t11 * t463;
-    let t500 = t162 * t442 - t161 * t444 + t68 * t445 + 0.5 * t482 + 0.5 * t496;
-    let t501 = t163 * t442 - t67 * t445 + t161 * t443 - 0.5 * t483 - 0.5 * t497;
-    let t502 = 0.5 * t482 - 0.5 * t496;
-    let t503 = 0.5 * t497 - 0.5 * t483;
-    let t504 = 0.5 * t485 - 0.5 * t484 - 0.5 * t498 + 0.5 * t499;
+    let t46_f = fma(0.5, t482, fma(t68, t445, fma(-t161, t444, t162 * t442)));
+    let t500 = fma(0.5, t496, t46_f);
+    let t47_f = fma(-0.5, t483, fma(t161, t443, fma(-t67, t445, t163 * t442)));
+    let t501 = fma(-0.5, t497, t47_f);
+    let t502 = fma(-0.5, t496, 0.5 * t482);
+    let t503 = fma(-0.5, t483, 0.5 * t497);
+    let t504 = fma(0.5, t499, fma(-0.5, t498, fma(-0.5, t484, 0.5 * t485)));
     let t505 = p.m3 + t442;
     let t506 = t133 + t443;
     let t507 = t134 + t444;
@@ -1120,27 +1289,29 @@ pub fn coriolis_matrix(
     let t515 = t149 + t452;
     let t516 = t150 + t453;
     let t517 = t151 + t454;
-    let t518 = (2.0 * t146 - 2.0 * t147 + 2.0 * t152 - 2.0 * t119 * t149) + t455;
-    let t519 = (dq1 * t127 - t110 * t129 + t111 * t131 - dq1 * t130 - t120 * t149
-        - t119 * t150) + t456;
-    let t520 = (t110 * t128 - t111 * t127 + t111 * t132 - dq1 * t131 - t121 * t149
-        - t119 * t151) + t457;
-    let t521 = (2.0 * t147 - 2.0 * t148 + 2.0 * t152 - 2.0 * t120 * t150) + t458;
-    let t522 = (t110 * t130 - t111 * t128 + dq1 * t129 - t110 * t132 - t121 * t150
-        - t120 * t151) + t459;
-    let t523 = (t110 * t137 + t111 * t138 + dq1 * t139 + t114 * t134 - t113 * t135)
-        + t460;
-    let t524 = (t110 * t138 + t111 * t140 + dq1 * t141 + t112 * t135 - t114 * t133)
-        + t461;
-    let t525 = (t110 * t139 + t111 * t141 + dq1 * t142 + t113 * t133 - t112 * t134)
-        + t462;
-    let t526 = (p.m3 * t112 - dq1 * t134 + t111 * t135) + t463;
-    let t527 = (p.m3 * t113 - t110 * t135 + dq1 * t133) + t464;
-    let t528 = (p.m3 * t114 - t111 * t133 + t110 * t134) + t465;
-    let t529 = t12 * t511 + t11 * t513 + t108 * t506 - t107 * t507;
-    let t530 = t107 * t505 + t11 * t508;
-    let t531 = t108 * t505 - t12 * t508;
-    let t532 = t109 * t505 - t11 * t506 + t12 * t507;
+    let t518 = fma(-2.0 * t119, t149, fma(2.0, t152, fma(-2.0, t147, 2.0 * t146)))
+        + t455;
+    let t48_f = fma(-dq1, t130, fma(t111, t131, fma(-t110, t129, dq1 * t127)));
+    let t519 = fma(-t119, t150, fma(-t120, t149, t48_f)) + t456;
+    let t49_f = fma(-dq1, t131, fma(t111, t132, fma(-t111, t127, t110 * t128)));
+    let t520 = fma(-t119, t151, fma(-t121, t149, t49_f)) + t457;
+    let t521 = fma(-2.0 * t120, t150, fma(2.0, t152, fma(-2.0, t148, 2.0 * t147)))
+        + t458;
+    let t50_f = fma(-t110, t132, fma(dq1, t129, fma(-t111, t128, t110 * t130)));
+    let t522 = fma(-t120, t151, fma(-t121, t150, t50_f)) + t459;
+    let t51_f = fma(t114, t134, fma(dq1, t139, fma(t111, t138, t110 * t137)));
+    let t523 = fma(-t113, t135, t51_f) + t460;
+    let t52_f = fma(t112, t135, fma(dq1, t141, fma(t111, t140, t110 * t138)));
+    let t524 = fma(-t114, t133, t52_f) + t461;
+    let t53_f = fma(t113, t133, fma(dq1, t142, fma(t111, t141, t110 * t139)));
+    let t525 = fma(-t112, t134, t53_f) + t462;
+    let t526 = fma(t111, t135, fma(-dq1, t134, p.m3 * t112)) + t463;
+    let t527 = fma(dq1, t133, fma(-t110, t135, p.m3 * t113)) + t464;
+    let t528 = fma(t110, t134, fma(-t111, t133, p.m3 * t114)) + t465;
+    let t529 = fma(-t107, t507, fma(t108, t506, fma(t11, t513, t12 * t511)));
+    let t530 = fma(t11, t508, t107 * t505);
+    let t531 = fma(-t12, t508, t108 * t505);
+    let t532 = fma(t12, t507, fma(-t11, t506, t109 * t505));
     let t533 = t12 * t518;
     let t534 = t11 * t519;
     let t535 = t12 * t519;
@@ -1167,8 +1338,8 @@ pub fn coriolis_matrix(
     let t556 = t108 * t526;
     let t557 = t11 * t528;
     let t558 = t12 * t528;
-    let t559 = 0.5 * t545 - 0.5 * t557;
-    let t560 = 0.5 * t558 - 0.5 * t546;
+    let t559 = fma(-0.5, t557, 0.5 * t545);
+    let t560 = fma(-0.5, t546, 0.5 * t558);
     let t561 = p.m2 + t505;
     let t562 = t87 + t506;
     let t563 = t88 + t507;
@@ -1177,181 +1348,297 @@ pub fn coriolis_matrix(
     let t566 = t93 + t511;
     let t567 = t95 + t513;
     let t568 = t105 + t517;
-    let t569 = (dq1 * t81 - t63 * t83 + t64 * t85 - dq1 * t84 - t74 * t103 - t73 * t104)
-        + t519;
-    let t570 = (t63 * t93 + t64 * t95 + dq1 * t96 + t66 * t87 - t65 * t88) + t525;
-    let t571 = (t63 * t88 - t64 * t87) + t528;
-    let t572 = t12
-        * ((t63 * t82 - t64 * t81 + t64 * t86 - dq1 * t85 - t75 * t103 - t73 * t105)
-            + t520);
-    let t573 = t11
-        * ((t63 * t84 - t64 * t82 + dq1 * t83 - t63 * t86 - t75 * t104 - t74 * t105)
-            + t522);
+    let t54_f = fma(-dq1, t84, fma(t64, t85, fma(-t63, t83, dq1 * t81)));
+    let t569 = fma(-t73, t104, fma(-t74, t103, t54_f)) + t519;
+    let t55_f = fma(t66, t87, fma(dq1, t96, fma(t64, t95, t63 * t93)));
+    let t570 = fma(-t65, t88, t55_f) + t525;
+    let t571 = fma(-t64, t87, t63 * t88) + t528;
+    let t56_f = fma(-dq1, t85, fma(t64, t86, fma(-t64, t81, t63 * t82)));
+    let t572 = t12 * (fma(-t73, t105, fma(-t75, t103, t56_f)) + t520);
+    let t57_f = fma(-t63, t86, fma(dq1, t83, fma(-t64, t82, t63 * t84)));
+    let t573 = t11 * (fma(-t74, t105, fma(-t75, t104, t57_f)) + t522);
     let t574 = t62 * (t103 + t515);
     let t575 = t61 * (t104 + t516);
-    let t576 = t12 * ((t63 * t92 + t64 * t94 + dq1 * t95 + t65 * t89) + t524);
-    let t577 = t11 * ((t63 * t91 + t64 * t92 + dq1 * t93 - t66 * t89) + t523);
-    let t578 = t61 * ((p.m2 * t66 - t63 * t89 + dq1 * t87) + t527);
-    let t579 = t62 * ((p.m2 * t65 - dq1 * t88 + t64 * t89) + t526);
-    let t580 = t12
-        * (t67 * t446 + t68 * t447 + t161 * t448 + t164 * t444 - t163 * t445 + 0.5 * t470
-            + 0.5 * t471 + 0.5 * t476 - 0.5 * t477 + 0.5 * t486 + 0.5 * t490
-            - 0.5 * t491);
-    let t581 = t11
-        * (t67 * t447 + t68 * t449 + t161 * t450 + t162 * t445 - t164 * t443 + 0.5 * t472
-            + 0.5 * t473 + 0.5 * t478 - 0.5 * t479 - 0.5 * t487 + 0.5 * t492
-            - 0.5 * t493);
-    let t582 = t12
-        * (t208 * t372 + t209 * t373 + t210 * t374 + t213 * t370 - t212 * t371
-            + 0.5 * t397 + 0.5 * t398 + 0.5 * t399 + 0.5 * t406 - 0.5 * t407 + 0.5 * t418
-            - 0.5 * t419 + 0.5 * t424 - 0.5 * t425);
-    let t583 = t11
-        * (t208 * t373 + t209 * t375 + t210 * t376 + t211 * t371 - t213 * t369
-            + 0.5 * t400 + 0.5 * t401 + 0.5 * t402 + 0.5 * t408 - 0.5 * t409 + 0.5 * t420
-            - 0.5 * t421 + 0.5 * t426 - 0.5 * t427);
+    let t576 = t12 * (fma(t65, t89, fma(dq1, t95, fma(t64, t94, t63 * t92))) + t524);
+    let t577 = t11 * (fma(-t66, t89, fma(dq1, t93, fma(t64, t92, t63 * t91))) + t523);
+    let t578 = t61 * (fma(dq1, t87, fma(-t63, t89, p.m2 * t66)) + t527);
+    let t579 = t62 * (fma(t64, t89, fma(-dq1, t88, p.m2 * t65)) + t526);
+    let t58_f = fma(t164, t444, fma(t161, t448, fma(t68, t447, t67 * t446)));
+    let t59_f = fma(0.5, t471, fma(0.5, t470, fma(-t163, t445, t58_f)));
+    let t60_f = fma(0.5, t486, fma(-0.5, t477, fma(0.5, t476, t59_f)));
+    let t580 = t12 * fma(-0.5, t491, fma(0.5, t490, t60_f));
+    let t61_f = fma(t162, t445, fma(t161, t450, fma(t68, t449, t67 * t447)));
+    let t62_f = fma(0.5, t473, fma(0.5, t472, fma(-t164, t443, t61_f)));
+    let t63_f = fma(-0.5, t487, fma(-0.5, t479, fma(0.5, t478, t62_f)));
+    let t581 = t11 * fma(-0.5, t493, fma(0.5, t492, t63_f));
+    let t64_f = fma(t213, t370, fma(t210, t374, fma(t209, t373, t208 * t372)));
+    let t65_f = fma(0.5, t398, fma(0.5, t397, fma(-t212, t371, t64_f)));
+    let t66_f = fma(-0.5, t407, fma(0.5, t406, fma(0.5, t399, t65_f)));
+    let t67_f = fma(0.5, t424, fma(-0.5, t419, fma(0.5, t418, t66_f)));
+    let t582 = t12 * fma(-0.5, t425, t67_f);
+    let t68_f = fma(t211, t371, fma(t210, t376, fma(t209, t375, t208 * t373)));
+    let t69_f = fma(0.5, t401, fma(0.5, t400, fma(-t213, t369, t68_f)));
+    let t70_f = fma(-0.5, t409, fma(0.5, t408, fma(0.5, t402, t69_f)));
+    let t71_f = fma(0.5, t426, fma(-0.5, t421, fma(0.5, t420, t70_f)));
+    let t583 = t11 * fma(-0.5, t427, t71_f);
     let t584 = t12 * t356;
     let t585 = t11 * t357;
-    let t586 = t67 * (t12 * t509 + t11 * t510 + t109 * t507 - t108 * t508);
-    let t587 = t68 * (t12 * t510 + t11 * t512 + t107 * t508 - t109 * t506);
-    let t588 = t12
-        * (0.5 * t533 + 0.5 * t534 + 0.5 * t539 - 0.5 * t540 - 0.5 * t547 - 0.5 * t551
-            + 0.5 * t552);
-    let t589 = t11
-        * (0.5 * t535 + 0.5 * t536 + 0.5 * t541 - 0.5 * t542 + 0.5 * t548 - 0.5 * t553
-            + 0.5 * t554);
-    let t590 = t67 * (t12 * t446 + t11 * t447 + t155 * t444 - t154 * t445);
-    let t591 = t68 * (t12 * t447 + t11 * t449 + t153 * t445 - t155 * t443);
-    let t592 = t12
-        * (0.5 * t470 + 0.5 * t471 + 0.5 * t476 - 0.5 * t477 - 0.5 * t486 - 0.5 * t490
-            + 0.5 * t491);
-    let t593 = t11
-        * (0.5 * t472 + 0.5 * t473 + 0.5 * t478 - 0.5 * t479 + 0.5 * t487 - 0.5 * t492
-            + 0.5 * t493);
-    let t594 = t67 * (t31 * t372 + t34 * t373 + t37 * t374 + t201 * t370 - t200 * t371);
-    let t595 = t68 * (t31 * t373 + t34 * t375 + t37 * t376 + t199 * t371 - t201 * t369);
-    let t596 = t12
-        * (0.5 * t397 + 0.5 * t398 + 0.5 * t399 + 0.5 * t406 - 0.5 * t407 - 0.5 * t418
-            + 0.5 * t419 - 0.5 * t424 + 0.5 * t425);
-    let t597 = t11
-        * (0.5 * t400 + 0.5 * t401 + 0.5 * t402 + 0.5 * t408 - 0.5 * t409 - 0.5 * t420
-            + 0.5 * t421 - 0.5 * t426 + 0.5 * t427);
+    let t586 = t67 * fma(-t108, t508, fma(t109, t507, fma(t11, t510, t12 * t509)));
+    let t587 = t68 * fma(-t109, t506, fma(t107, t508, fma(t11, t512, t12 * t510)));
+    let t72_f = fma(-0.5, t540, fma(0.5, t539, fma(0.5, t534, 0.5 * t533)));
+    let t588 = t12 * fma(0.5, t552, fma(-0.5, t551, fma(-0.5, t547, t72_f)));
+    let t73_f = fma(-0.5, t542, fma(0.5, t541, fma(0.5, t536, 0.5 * t535)));
+    let t589 = t11 * fma(0.5, t554, fma(-0.5, t553, fma(0.5, t548, t73_f)));
+    let t590 = t67 * fma(-t154, t445, fma(t155, t444, fma(t11, t447, t12 * t446)));
+    let t591 = t68 * fma(-t155, t443, fma(t153, t445, fma(t11, t449, t12 * t447)));
+    let t74_f = fma(-0.5, t477, fma(0.5, t476, fma(0.5, t471, 0.5 * t470)));
+    let t592 = t12 * fma(0.5, t491, fma(-0.5, t490, fma(-0.5, t486, t74_f)));
+    let t75_f = fma(-0.5, t479, fma(0.5, t478, fma(0.5, t473, 0.5 * t472)));
+    let t593 = t11 * fma(0.5, t493, fma(-0.5, t492, fma(0.5, t487, t75_f)));
+    let t76_f = fma(t201, t370, fma(t37, t374, fma(t34, t373, t31 * t372)));
+    let t594 = t67 * fma(-t200, t371, t76_f);
+    let t77_f = fma(t199, t371, fma(t37, t376, fma(t34, t375, t31 * t373)));
+    let t595 = t68 * fma(-t201, t369, t77_f);
+    let t78_f = fma(0.5, t406, fma(0.5, t399, fma(0.5, t398, 0.5 * t397)));
+    let t79_f = fma(0.5, t419, fma(-0.5, t418, fma(-0.5, t407, t78_f)));
+    let t596 = t12 * fma(0.5, t425, fma(-0.5, t424, t79_f));
+    let t80_f = fma(0.5, t408, fma(0.5, t402, fma(0.5, t401, 0.5 * t400)));
+    let t81_f = fma(0.5, t421, fma(-0.5, t420, fma(-0.5, t409, t80_f)));
+    let t597 = t11 * fma(0.5, t427, fma(-0.5, t426, t81_f));
     let t598 = t67 * t311;
     let t599 = t68 * t312;
     let t600 = t12 * t362;
     let t601 = t11 * t363;
+    let t82_f = fma(t71, t562, fma(t69, t96 + t514, fma(t68, t567, t67 * t566)));
+    let t83_f = fma(0.5, t573, fma(0.5, t572, fma(-t70, t563, t82_f)));
+    let t84_f = fma(0.5, t576, fma(-0.5, t575, fma(0.5, t574, t83_f)));
+    let t85_f = fma(t117, t506, fma(t115, t514, fma(t68, t513, t67 * t511)));
+    let t86_f = fma(0.5, t538, fma(0.5, t537, fma(-t116, t507, t85_f)));
+    let t87_f = fma(0.5, t549, fma(-0.5, t544, fma(0.5, t543, t86_f)));
+    let t88_f = fma(t163, t443, fma(t161, t451, fma(t68, t450, t67 * t448)));
+    let t89_f = fma(0.5, t475, fma(0.5, t474, fma(-t162, t444, t88_f)));
+    let t90_f = fma(0.5, t488, fma(-0.5, t481, fma(0.5, t480, t89_f)));
+    let t91_f = fma(t212, t369, fma(t210, t377, fma(t209, t376, t208 * t374)));
+    let t92_f = fma(0.5, t404, fma(0.5, t403, fma(-t211, t370, t91_f)));
+    let t93_f = fma(-0.5, t411, fma(0.5, t410, fma(0.5, t405, t92_f)));
+    let t94_f = fma(0.5, t428, fma(-0.5, t423, fma(0.5, t422, t93_f)));
+    let t95_f = fma(-0.5, t575, fma(0.5, t574, fma(0.5, t573, 0.5 * t572)));
+    let t96_f = fma(-0.5, t578, fma(0.5, t577, fma(-0.5, t576, t95_f)));
+    let t97_f = fma(
+        -0.5 * t11,
+        t570,
+        fma(
+            -0.5 * t62,
+            t568,
+            fma(
+                0.5 * t11,
+                t569,
+                0.5 * t12
+                    * (fma(-2.0 * t73, t103, fma(2.0, t106, fma(-2.0, t101, 2.0 * t100)))
+                        + t518),
+            ),
+        ),
+    );
+    let t98_f = fma(
+        0.5 * t12,
+        t570,
+        fma(
+            0.5 * t61,
+            t568,
+            fma(
+                0.5 * t11,
+                fma(-2.0 * t74, t104, fma(2.0, t106, fma(-2.0, t102, 2.0 * t101)))
+                    + t521,
+                0.5 * t12 * t569,
+            ),
+        ),
+    );
+    let t99_f = fma(
+        t70,
+        fma(t11, t564, t61 * t561),
+        fma(
+            t69,
+            fma(-t61, t563, fma(t62, t562, fma(t11, t567, t12 * t566))),
+            fma(
+                t68,
+                fma(t61, t564, fma(t11, t94 + t512, t12 * t565)),
+                t67 * fma(-t62, t564, fma(t11, t565, t12 * (t91 + t509))),
+            ),
+        ),
+    );
+    let t100_f = fma(
+        t12,
+        fma(-0.5 * t62, t571, t97_f),
+        fma(
+            t72,
+            fma(-t11, t562, t12 * t563),
+            fma(t71, fma(-t12, t564, t62 * t561), t99_f),
+        ),
+    );
+    let t101_f = fma(t118, t507, fma(t115, t511, fma(t68, t510, t67 * t509)));
+    let t102_f = fma(0.5, t534, fma(0.5, t533, fma(-t117, t508, t101_f)));
+    let t103_f = fma(0.5, t547, fma(-0.5, t540, fma(0.5, t539, t102_f)));
+    let t104_f = fma(t116, t508, fma(t115, t513, fma(t68, t512, t67 * t510)));
+    let t105_f = fma(0.5, t536, fma(0.5, t535, fma(-t118, t506, t104_f)));
+    let t106_f = fma(-0.5, t548, fma(-0.5, t542, fma(0.5, t541, t105_f)));
+    let t107_f = fma(0.5, t545, fma(t68, t508, fma(-t115, t507, t116 * t505)));
+    let t108_f = fma(-0.5, t546, fma(t115, t506, fma(-t67, t508, t117 * t505)));
+    let t109_f = fma(-0.5, t544, fma(0.5, t543, fma(0.5, t538, 0.5 * t537)));
+    let t110_f = fma(-0.5, t555, fma(0.5, t550, fma(-0.5, t549, t109_f)));
+    let t111_f = fma(t71, t531, fma(t70, t530, fma(t69, t529, t586 + t587)));
+    let t112_f = fma(
+        t117,
+        t531,
+        fma(t116, t530, fma(t115, t529, t586 + t587 + t588 + t589)),
+    );
+    let t113_f = fma(t108, t560, fma(t107, t559, fma(t118, t532, t112_f)));
+    let t114_f = fma(-0.5, t484, fma(t67, t444, fma(-t68, t443, t164 * t442)));
+    let t115_f = fma(-0.5, t481, fma(0.5, t480, fma(0.5, t475, 0.5 * t474)));
+    let t116_f = fma(-0.5, t494, fma(0.5, t489, fma(-0.5, t488, t115_f)));
+    let t117_f = fma(t71, t468, fma(t70, t467, fma(t69, t466, t590 + t591)));
+    let t118_f = fma(
+        t117,
+        t468,
+        fma(t116, t467, fma(t115, t466, t590 + t591 + t592 + t593)),
+    );
+    let t119_f = fma(t108, t503, fma(t107, t502, fma(t118, t469, t118_f)));
+    let t120_f = fma(
+        t163,
+        t468,
+        fma(t162, t467, fma(t161, t466, t590 + t591 + t592 + t593)),
+    );
+    let t121_f = fma(t154, t503, fma(t153, t502, fma(t164, t469, t120_f)));
+    let t122_f = fma(0.5, t410, fma(0.5, t405, fma(0.5, t404, 0.5 * t403)));
+    let t123_f = fma(0.5, t423, fma(-0.5, t422, fma(-0.5, t411, t122_f)));
+    let t124_f = fma(t71, t395, fma(t70, t394, fma(t69, t393, t594 + t595)));
+    let t125_f = fma(
+        t117,
+        t395,
+        fma(t116, t394, fma(t115, t393, t594 + t595 + t596 + t597)),
+    );
+    let t126_f = fma(t108, t440, fma(t107, t439, fma(t118, t396, t125_f)));
+    let t127_f = fma(
+        t163,
+        t395,
+        fma(t162, t394, fma(t161, t393, t594 + t595 + t596 + t597)),
+    );
+    let t128_f = fma(t154, t440, fma(t153, t439, fma(t164, t396, t127_f)));
+    let t129_f = fma(t199, t359, fma(t37, t358, fma(t34, t357, t31 * t356)));
+    let t130_f = fma(t71, t315, fma(t70, t314, fma(t69, t313, t598 + t599)));
+    let t131_f = fma(
+        t117,
+        t315,
+        fma(t116, t314, fma(t115, t313, t598 + t599 + t600 + t601)),
+    );
+    let t132_f = fma(t108, t366, fma(t107, t365, fma(t118, t316, t131_f)));
+    let t133_f = fma(
+        t163,
+        t315,
+        fma(t162, t314, fma(t161, t313, t598 + t599 + t600 + t601)),
+    );
+    let t134_f = fma(t154, t366, fma(t153, t365, fma(t164, t316, t133_f)));
+    let t135_f = fma(t211, t314, fma(t210, t313, fma(t209, t312, t208 * t311)));
+    let t136_f = fma(t31, t362, fma(t213, t316, fma(t212, t315, t135_f)));
+    let t137_f = fma(t199, t365, fma(t37, t364, fma(t34, t363, t136_f)));
     [
         [
             0.5
-                * (2.0 * p.m1 * (t59 * (-dq1 * t60) + t60 * (dq1 * t59))
-                    + ((2.0 * t102 - 2.0 * t100 + 2.0 * t106 - 2.0 * t75 * t105)
-                        + ((2.0 * t148 - 2.0 * t146 + 2.0 * t152 - 2.0 * t121 * t151)
-                            + ((2.0 * t194 - 2.0 * t192 + 2.0 * t198 - 2.0 * t167 * t197)
-                                + t386)))),
-            t67 * t566 + t68 * t567 + t69 * (t96 + t514) + t71 * t562 - t70 * t563
-                + 0.5 * t572 + 0.5 * t573 + 0.5 * t574 - 0.5 * t575 + 0.5 * t576
-                - 0.5 * t577 + 0.5 * t578 - 0.5 * t579,
-            t67 * t511 + t68 * t513 + t115 * t514 + t117 * t506 - t116 * t507
-                + 0.5 * t537 + 0.5 * t538 + 0.5 * t543 - 0.5 * t544 + 0.5 * t549
-                - 0.5 * t550 + 0.5 * t555 - 0.5 * t556,
-            t67 * t448 + t68 * t450 + t161 * t451 + t163 * t443 - t162 * t444
-                + 0.5 * t474 + 0.5 * t475 + 0.5 * t480 - 0.5 * t481 + 0.5 * t488
-                - 0.5 * t489 + 0.5 * t494 - 0.5 * t495,
-            t208 * t374 + t209 * t376 + t210 * t377 + t212 * t369 - t211 * t370
-                + 0.5 * t403 + 0.5 * t404 + 0.5 * t405 + 0.5 * t410 - 0.5 * t411
-                + 0.5 * t422 - 0.5 * t423 + 0.5 * t428 - 0.5 * t429,
+                * fma(
+                    2.0 * p.m1,
+                    fma(t60, dq1 * t59, t59 * (-dq1 * t60)),
+                    fma(-2.0 * t75, t105, fma(2.0, t106, fma(-2.0, t100, 2.0 * t102)))
+                        + (fma(
+                            -2.0 * t121,
+                            t151,
+                            fma(2.0, t152, fma(-2.0, t146, 2.0 * t148)),
+                        )
+                            + (fma(
+                                -2.0 * t167,
+                                t197,
+                                fma(2.0, t198, fma(-2.0, t192, 2.0 * t194)),
+                            ) + t386)),
+                ),
+            fma(-0.5, t579, fma(0.5, t578, fma(-0.5, t577, t84_f))),
+            fma(-0.5, t556, fma(0.5, t555, fma(-0.5, t550, t87_f))),
+            fma(-0.5, t495, fma(0.5, t494, fma(-0.5, t489, t90_f))),
+            fma(-0.5, t429, t94_f),
             t358,
         ],
         [
-            0.5 * t572 + 0.5 * t573 + 0.5 * t574 - 0.5 * t575 - 0.5 * t576 + 0.5 * t577
-                - 0.5 * t578 + 0.5 * t579,
-            t67 * (t12 * (t91 + t509) + t11 * t565 - t62 * t564)
-                + t68 * (t12 * t565 + t11 * (t94 + t512) + t61 * t564)
-                + t69 * (t12 * t566 + t11 * t567 + t62 * t562 - t61 * t563)
-                + t70 * (t61 * t561 + t11 * t564) + t71 * (t62 * t561 - t12 * t564)
-                + t72 * (t12 * t563 - t11 * t562)
-                + t12
-                    * (0.5 * t12
-                        * ((2.0 * t100 - 2.0 * t101 + 2.0 * t106 - 2.0 * t73 * t103)
-                            + t518) + 0.5 * t11 * t569 - 0.5 * t62 * t568
-                        - 0.5 * t11 * t570 - 0.5 * t62 * t571)
-                + t11
-                    * (0.5 * t12 * t569
-                        + 0.5 * t11
-                            * ((2.0 * t101 - 2.0 * t102 + 2.0 * t106 - 2.0 * t74 * t104)
-                                + t521) + 0.5 * t61 * t568 + 0.5 * t12 * t570
-                        + 0.5 * t61 * t571) + t61 * (0.5 * t11 * t568 - 0.5 * t11 * t571)
-                + t62 * (0.5 * t12 * t571 - 0.5 * t12 * t568),
-            t12
-                * (t67 * t509 + t68 * t510 + t115 * t511 + t118 * t507 - t117 * t508
-                    + 0.5 * t533 + 0.5 * t534 + 0.5 * t539 - 0.5 * t540 + 0.5 * t547
-                    + 0.5 * t551 - 0.5 * t552)
-                + t11
-                    * (t67 * t510 + t68 * t512 + t115 * t513 + t116 * t508 - t118 * t506
-                        + 0.5 * t535 + 0.5 * t536 + 0.5 * t541 - 0.5 * t542 - 0.5 * t548
-                        + 0.5 * t553 - 0.5 * t554)
-                + t61
-                    * (t116 * t505 - t115 * t507 + t68 * t508 + 0.5 * t545 + 0.5 * t557)
-                + t62
-                    * (t117 * t505 - t67 * t508 + t115 * t506 - 0.5 * t546 - 0.5 * t558),
-            t580 + t581 + t61 * t500 + t62 * t501,
-            t582 + t583 + t61 * t436 + t62 * t437,
-            t584 + t585 + t61 * t359 + t62 * t360,
+            fma(0.5, t579, t96_f),
+            fma(
+                t62,
+                fma(-0.5 * t12, t568, 0.5 * t12 * t571),
+                fma(
+                    t61,
+                    fma(-0.5 * t11, t571, 0.5 * t11 * t568),
+                    fma(t11, fma(0.5 * t61, t571, t98_f), t100_f),
+                ),
+            ),
+            fma(
+                t62,
+                fma(-0.5, t558, t108_f),
+                fma(
+                    t61,
+                    fma(0.5, t557, t107_f),
+                    fma(
+                        t11,
+                        fma(-0.5, t554, fma(0.5, t553, t106_f)),
+                        t12 * fma(-0.5, t552, fma(0.5, t551, t103_f)),
+                    ),
+                ),
+            ),
+            fma(t62, t501, fma(t61, t500, t580 + t581)),
+            fma(t62, t437, fma(t61, t436, t582 + t583)),
+            fma(t62, t360, fma(t61, t359, t584 + t585)),
         ],
         [
-            0.5 * t537 + 0.5 * t538 + 0.5 * t543 - 0.5 * t544 - 0.5 * t549 + 0.5 * t550
-                - 0.5 * t555 + 0.5 * t556,
-            t586 + t587 + t69 * t529 + t70 * t530 + t71 * t531 + t72 * t532 + t588 + t589
-                + t61 * t559 + t62 * t560,
-            t586 + t587 + t588 + t589 + t115 * t529 + t116 * t530 + t117 * t531
-                + t118 * t532 + t107 * t559 + t108 * t560
-                + t109
-                    * (0.5 * t12 * t516 - 0.5 * t11 * t515 - 0.5 * t12 * t527
-                        + 0.5 * t11 * t526),
-            t580 + t581 + t107 * t500 + t108 * t501
-                + t109
-                    * (t164 * t442 - t68 * t443 + t67 * t444 - 0.5 * t484 + 0.5 * t485
-                        + 0.5 * t498 - 0.5 * t499),
-            t582 + t583 + t107 * t436 + t108 * t437 + t109 * t438,
-            t584 + t585 + t107 * t359 + t108 * t360 + t109 * t361,
+            fma(0.5, t556, t110_f),
+            fma(t62, t560, fma(t61, t559, fma(t72, t532, t111_f) + t588 + t589)),
+            fma(
+                t109,
+                fma(
+                    0.5 * t11,
+                    t526,
+                    fma(-0.5 * t12, t527, fma(-0.5 * t11, t515, 0.5 * t12 * t516)),
+                ),
+                t113_f,
+            ),
+            fma(
+                t109,
+                fma(-0.5, t499, fma(0.5, t498, fma(0.5, t485, t114_f))),
+                fma(t108, t501, fma(t107, t500, t580 + t581)),
+            ),
+            fma(t109, t438, fma(t108, t437, fma(t107, t436, t582 + t583))),
+            fma(t109, t361, fma(t108, t360, fma(t107, t359, t584 + t585))),
         ],
         [
-            0.5 * t474 + 0.5 * t475 + 0.5 * t480 - 0.5 * t481 - 0.5 * t488 + 0.5 * t489
-                - 0.5 * t494 + 0.5 * t495,
-            t590 + t591 + t69 * t466 + t70 * t467 + t71 * t468 + t72 * t469 + t592 + t593
-                + t61 * t502 + t62 * t503,
-            t590 + t591 + t592 + t593 + t115 * t466 + t116 * t467 + t117 * t468
-                + t118 * t469 + t107 * t502 + t108 * t503 + t109 * t504,
-            t590 + t591 + t592 + t593 + t161 * t466 + t162 * t467 + t163 * t468
-                + t164 * t469 + t153 * t502 + t154 * t503 + t155 * t504,
-            t582 + t583 + t153 * t436 + t154 * t437 + t155 * t438,
-            t584 + t585 + t153 * t359 + t154 * t360 + t155 * t361,
+            fma(0.5, t495, t116_f),
+            fma(t62, t503, fma(t61, t502, fma(t72, t469, t117_f) + t592 + t593)),
+            fma(t109, t504, t119_f),
+            fma(t155, t504, t121_f),
+            fma(t155, t438, fma(t154, t437, fma(t153, t436, t582 + t583))),
+            fma(t155, t361, fma(t154, t360, fma(t153, t359, t584 + t585))),
         ],
         [
-            0.5 * t403 + 0.5 * t404 + 0.5 * t405 + 0.5 * t410 - 0.5 * t411 - 0.5 * t422
-                + 0.5 * t423 - 0.5 * t428 + 0.5 * t429,
-            t594 + t595 + t69 * t393 + t70 * t394 + t71 * t395 + t72 * t396 + t596 + t597
-                + t61 * t439 + t62 * t440,
-            t594 + t595 + t596 + t597 + t115 * t393 + t116 * t394 + t117 * t395
-                + t118 * t396 + t107 * t439 + t108 * t440 + t109 * t441,
-            t594 + t595 + t596 + t597 + t161 * t393 + t162 * t394 + t163 * t395
-                + t164 * t396 + t153 * t439 + t154 * t440 + t155 * t441,
+            fma(0.5, t429, fma(-0.5, t428, t123_f)),
+            fma(t62, t440, fma(t61, t439, fma(t72, t396, t124_f) + t596 + t597)),
+            fma(t109, t441, t126_f),
+            fma(t155, t441, t128_f),
             dq6
-                * (0.5 * t9 * (t10 * t57 + 2.0 * t9 * t58)
-                    + 0.5 * t10 * (t9 * t57 - 2.0 * t10 * t58)),
-            t31 * t356 + t34 * t357 + t37 * t358 + t199 * t359 + t200 * t360
-                + t201 * t361,
+                * fma(
+                    0.5 * t10,
+                    fma(-2.0 * t10, t58, t9 * t57),
+                    0.5 * t9 * fma(2.0 * t9, t58, t10 * t57),
+                ),
+            fma(t201, t361, fma(t200, t360, t129_f)),
         ],
         [
             t364,
-            t598 + t599 + t69 * t313 + t70 * t314 + t71 * t315 + t72 * t316 + t600 + t601
-                + t61 * t365 + t62 * t366,
-            t598 + t599 + t600 + t601 + t115 * t313 + t116 * t314 + t117 * t315
-                + t118 * t316 + t107 * t365 + t108 * t366 + t109 * t367,
-            t598 + t599 + t600 + t601 + t161 * t313 + t162 * t314 + t163 * t315
-                + t164 * t316 + t153 * t365 + t154 * t366 + t155 * t367,
-            t208 * t311 + t209 * t312 + t210 * t313 + t211 * t314 + t212 * t315
-                + t213 * t316 + t31 * t362 + t34 * t363 + t37 * t364 + t199 * t365
-                + t200 * t366 + t201 * t367,
+            fma(t62, t366, fma(t61, t365, fma(t72, t316, t130_f) + t600 + t601)),
+            fma(t109, t367, t132_f),
+            fma(t155, t367, t134_f),
+            fma(t201, t367, fma(t200, t366, t137_f)),
             0.0,
         ],
     ]
@@ -1386,42 +1673,64 @@ pub fn gravity(p: &Params, q: &[f64; DOF]) -> [f64; DOF] {
     let t20 = p.m4 * p.c4x;
     let t21 = p.m4 * p.c4z;
     let t22 = p.m5 * p.c5z;
-    let t23 = p.m6 * t16 - t21 - t22;
+    let t23 = fma(p.m6, t16, -t21) - t22;
     let t24 = -p.m4 - p.m5 - p.m6;
     let t25 = p.m3 * p.c3x;
     let t26 = p.m5 * p.c5x;
-    let t27 = t7 * t10 + t6 * t17;
+    let t27 = fma(t6, t17, t7 * t10);
     let t28 = t4
-        * (p.g * t6 * (p.m6 * t18 - t26) + p.g * p.m6 * t7 * t17
-            + p.g * (p.o5x * (-p.m5 - p.m6) - t20));
+        * fma(
+            p.g,
+            fma(p.o5x, -p.m5 - p.m6, -t20),
+            fma(p.g * p.m6 * t7, t17, p.g * t6 * fma(p.m6, t18, -t26)),
+        );
     let t29 = p.g * t5 * t23;
-    let t30 = t2 * (t28 + t29 + p.g * (p.o4x * t24 - t25));
-    let t31 = p.g * t6 * (p.m6 * t10 + t26) + p.g * p.m6 * t7 * t13
-        + p.g * (t20 + p.o5x * (p.m5 + p.m6));
+    let t30 = t2 * fma(p.g, fma(p.o4x, t24, -t25), t28 + t29);
+    let t31 = fma(
+        p.g,
+        fma(p.o5x, p.m5 + p.m6, t20),
+        fma(p.g * p.m6 * t7, t13, p.g * t6 * fma(p.m6, t10, t26)),
+    );
     let t32 = t5 * t31;
     let t33 = p.g * t4 * t23;
-    let t34 = t32 + t33 + p.g * (p.o4z * t24 - p.m3 * p.c3z);
+    let t34 = fma(p.g, fma(-p.m3, p.c3z, p.o4z * t24), t32 + t33);
     let t35 = t3 * t34;
     let t36 = t2 * t34;
     let t37 = t4 * t31;
-    let t38 = p.g * t5 * (t21 + t22 + p.m6 * t19);
-    let t39 = t3 * (t37 + t38 + p.g * (t25 + p.o4x * (p.m4 + p.m5 + p.m6)));
+    let t38 = p.g * t5 * fma(p.m6, t19, t21 + t22);
+    let t39 = t3 * fma(p.g, fma(p.o4x, p.m4 + p.m5 + p.m6, t25), t37 + t38);
     let t40 = t32 + t33;
-    let t41 = p.g * p.m6 * t5 * t13 + p.g * p.m6 * t4 * t7 * t16;
+    let t41 = fma(p.g * p.m6 * t4 * t7, t16, p.g * p.m6 * t5 * t13);
     [
         0.0,
-        t0 * (t30 + t35 + p.g * (p.o3x * (-p.m3 - p.m4 - p.m5 - p.m6) - p.m2 * p.c2x))
-            + t1 * (t36 + t39 - p.g * p.m2 * p.c2z),
-        t0 * (t30 + t35) + t1 * (t36 + t39),
-        t0 * (t2 * (t28 + t29) + t3 * t40) + t1 * (t2 * t40 + t3 * (t37 + t38)),
+        fma(
+            t1,
+            fma(-p.g * p.m2, p.c2z, t36 + t39),
+            t0
+                * fma(
+                    p.g,
+                    fma(-p.m2, p.c2x, p.o3x * (-p.m3 - p.m4 - p.m5 - p.m6)),
+                    t30 + t35,
+                ),
+        ),
+        fma(t1, t36 + t39, t0 * (t30 + t35)),
+        fma(t1, fma(t3, t37 + t38, t2 * t40), t0 * fma(t3, t40, t2 * (t28 + t29))),
         p.g
-            * (p.m6
-                * (t0 * (t2 * t5 * t27 + t3 * t4 * t27)
-                    + t1 * (t2 * t4 * t27 + t3 * t5 * (t7 * t18 + t6 * t13)))
-                + p.m5 * p.c5x * t7
-                    * (t0 * (t2 * t5 + t3 * t4) + t1 * (t2 * t4 - t3 * t5))),
-        t0 * (t2 * (p.g * p.m6 * t4 * t17 + p.g * p.m6 * t5 * t7 * t16) + t3 * t41)
-            + t1 * (t2 * t41 + t3 * (p.g * p.m6 * t4 * t13 + p.g * p.m6 * t5 * t7 * t19)),
+            * fma(
+                p.m5 * p.c5x * t7,
+                fma(t1, fma(-t3, t5, t2 * t4), t0 * fma(t3, t4, t2 * t5)),
+                p.m6
+                    * fma(
+                        t1,
+                        fma(t3 * t5, fma(t6, t13, t7 * t18), t2 * t4 * t27),
+                        t0 * fma(t3 * t4, t27, t2 * t5 * t27),
+                    ),
+            ),
+        fma(
+            t1,
+            fma(t3, fma(p.g * p.m6 * t5 * t7, t19, p.g * p.m6 * t4 * t13), t2 * t41),
+            t0 * fma(t3, t41, t2 * fma(p.g * p.m6 * t5 * t7, t16, p.g * p.m6 * t4 * t17)),
+        ),
     ]
 }
 /// C(q, q̇)·v, the product of `coriolis_matrix` with a vector (C q̇_d of a tracker's feedforward), without forming C.
@@ -1464,46 +1773,46 @@ pub fn coriolis_times(
     let t18 = -t2;
     let t19 = t1;
     let t20 = p.o1z + p.o2z;
-    let t21 = t3 * t14 - t4 * t15;
-    let t22 = t4 * t14 + t3 * t15;
+    let t21 = fma(-t4, t15, t3 * t14);
+    let t22 = fma(t3, t15, t4 * t14);
     let t23 = p.o3x * t14;
-    let t24 = t3 * t16 - t4 * t17;
-    let t25 = t4 * t16 + t3 * t17;
+    let t24 = fma(-t4, t17, t3 * t16);
+    let t25 = fma(t3, t17, t4 * t16);
     let t26 = p.o3x * t16;
-    let t27 = t3 * t18 - t4 * t19;
-    let t28 = t4 * t18 + t3 * t19;
-    let t29 = t20 + p.o3x * t18;
-    let t30 = t5 * t21 - t6 * t22;
-    let t31 = t6 * t21 + t5 * t22;
-    let t32 = t23 + p.o4x * t21 + p.o4z * t22;
-    let t33 = t5 * t24 - t6 * t25;
-    let t34 = t6 * t24 + t5 * t25;
-    let t35 = t26 + p.o4x * t24 + p.o4z * t25;
-    let t36 = t5 * t27 - t6 * t28;
-    let t37 = t6 * t27 + t5 * t28;
-    let t38 = t29 + p.o4x * t27 + p.o4z * t28;
-    let t39 = t7 * t30 + t8 * t12;
-    let t40 = t7 * t12 - t8 * t30;
-    let t41 = t32 + p.o5x * t30;
-    let t42 = t7 * t33 + t8 * t11;
-    let t43 = t7 * t11 - t8 * t33;
-    let t44 = t35 + p.o5x * t33;
+    let t27 = fma(-t4, t19, t3 * t18);
+    let t28 = fma(t3, t19, t4 * t18);
+    let t29 = fma(p.o3x, t18, t20);
+    let t30 = fma(-t6, t22, t5 * t21);
+    let t31 = fma(t5, t22, t6 * t21);
+    let t32 = fma(p.o4z, t22, fma(p.o4x, t21, t23));
+    let t33 = fma(-t6, t25, t5 * t24);
+    let t34 = fma(t5, t25, t6 * t24);
+    let t35 = fma(p.o4z, t25, fma(p.o4x, t24, t26));
+    let t36 = fma(-t6, t28, t5 * t27);
+    let t37 = fma(t5, t28, t6 * t27);
+    let t38 = fma(p.o4z, t28, fma(p.o4x, t27, t29));
+    let t39 = fma(t8, t12, t7 * t30);
+    let t40 = fma(-t8, t30, t7 * t12);
+    let t41 = fma(p.o5x, t30, t32);
+    let t42 = fma(t8, t11, t7 * t33);
+    let t43 = fma(-t8, t33, t7 * t11);
+    let t44 = fma(p.o5x, t33, t35);
     let t45 = t7 * t36;
     let t46 = -t8 * t36;
-    let t47 = t38 + p.o5x * t36;
-    let t48 = t9 * t40 + t10 * t31;
-    let t49 = t9 * t31 - t10 * t40;
-    let t50 = t41 + p.o6x * t39;
-    let t51 = t9 * t43 + t10 * t34;
-    let t52 = t9 * t34 - t10 * t43;
-    let t53 = t44 + p.o6x * t42;
-    let t54 = t9 * t46 + t10 * t37;
-    let t55 = t9 * t37 - t10 * t46;
-    let t56 = t47 + p.o6x * t45;
-    let t57 = p.i6yy - p.i6zz + p.m6 * (p.c6z * p.c6z - p.c6y * p.c6y);
-    let t58 = p.i6yz - p.m6 * p.c6y * p.c6z;
-    let t59 = p.c1x * t11 + p.c1y * t12;
-    let t60 = p.c1x * t13 + p.c1y * t11;
+    let t47 = fma(p.o5x, t36, t38);
+    let t48 = fma(t10, t31, t9 * t40);
+    let t49 = fma(-t10, t40, t9 * t31);
+    let t50 = fma(p.o6x, t39, t41);
+    let t51 = fma(t10, t34, t9 * t43);
+    let t52 = fma(-t10, t43, t9 * t34);
+    let t53 = fma(p.o6x, t42, t44);
+    let t54 = fma(t10, t37, t9 * t46);
+    let t55 = fma(-t10, t46, t9 * t37);
+    let t56 = fma(p.o6x, t45, t47);
+    let t57 = fma(p.m6, fma(-p.c6y, p.c6y, p.c6z * p.c6z), p.i6yy - p.i6zz);
+    let t58 = fma(-p.m6 * p.c6y, p.c6z, p.i6yz);
+    let t59 = fma(p.c1y, t12, p.c1x * t11);
+    let t60 = fma(p.c1y, t11, p.c1x * t13);
     let t61 = -t11 * t20;
     let t62 = t12 * t20;
     let t63 = dq2 * t12;
@@ -1512,263 +1821,303 @@ pub fn coriolis_times(
     let t66 = dq2 * t62;
     let t67 = -dq1 * t11;
     let t68 = dq1 * t12;
-    let t69 = t11 * t63 - t12 * t64;
+    let t69 = fma(-t12, t64, t11 * t63);
     let t70 = -dq1 * t62;
     let t71 = dq1 * t61;
-    let t72 = t62 * t63 - t61 * t64 + t11 * t65 - t12 * t66;
-    let t73 = p.c2x * t14 + p.c2y * t12 + p.c2z * t15;
-    let t74 = p.c2x * t16 + p.c2y * t11 + p.c2z * t17;
-    let t75 = t20 + p.c2x * t18 + p.c2z * t19;
-    let t76 = p.i2xx * t14 + p.i2xy * t12 + p.i2xz * t15;
-    let t77 = p.i2xy * t14 + p.i2yy * t12 + p.i2yz * t15;
-    let t78 = p.i2xz * t14 + p.i2yz * t12 + p.i2zz * t15;
-    let t79 = p.i2xx * t16 + p.i2xy * t11 + p.i2xz * t17;
-    let t80 = p.i2xz * t16 + p.i2yz * t11 + p.i2zz * t17;
-    let t81 = t14 * t76 + t12 * t77 + t15 * t78;
-    let t82 = t16 * t76 + t11 * t77 + t17 * t78;
-    let t83 = t18 * t76 + t19 * t78;
-    let t84 = t16 * t79 + t11 * (p.i2xy * t16 + p.i2yy * t11 + p.i2yz * t17) + t17 * t80;
-    let t85 = t18 * t79 + t19 * t80;
-    let t86 = t18 * (p.i2xx * t18 + p.i2xz * t19) + t19 * (p.i2xz * t18 + p.i2zz * t19);
+    let t72 = fma(-t12, t66, fma(t11, t65, fma(-t61, t64, t62 * t63)));
+    let t73 = fma(p.c2z, t15, fma(p.c2y, t12, p.c2x * t14));
+    let t74 = fma(p.c2z, t17, fma(p.c2y, t11, p.c2x * t16));
+    let t75 = fma(p.c2z, t19, fma(p.c2x, t18, t20));
+    let t76 = fma(p.i2xz, t15, fma(p.i2xy, t12, p.i2xx * t14));
+    let t77 = fma(p.i2yz, t15, fma(p.i2yy, t12, p.i2xy * t14));
+    let t78 = fma(p.i2zz, t15, fma(p.i2yz, t12, p.i2xz * t14));
+    let t79 = fma(p.i2xz, t17, fma(p.i2xy, t11, p.i2xx * t16));
+    let t80 = fma(p.i2zz, t17, fma(p.i2yz, t11, p.i2xz * t16));
+    let t81 = fma(t15, t78, fma(t12, t77, t14 * t76));
+    let t82 = fma(t17, t78, fma(t11, t77, t16 * t76));
+    let t83 = fma(t19, t78, t18 * t76);
+    let t84 = fma(
+        t17,
+        t80,
+        fma(t11, fma(p.i2yz, t17, fma(p.i2yy, t11, p.i2xy * t16)), t16 * t79),
+    );
+    let t85 = fma(t19, t80, t18 * t79);
+    let t86 = fma(
+        t19,
+        fma(p.i2zz, t19, p.i2xz * t18),
+        t18 * fma(p.i2xz, t19, p.i2xx * t18),
+    );
     let t87 = p.m2 * t73;
     let t88 = p.m2 * t74;
     let t89 = p.m2 * t75;
-    let t90 = p.m2 * (t73 * t73 + t74 * t74 + t75 * t75);
-    let t91 = t81 - t73 * t87 + t90;
-    let t92 = t82 - t74 * t87;
-    let t93 = t83 - t75 * t87;
-    let t94 = t84 + t90 - t74 * t88;
-    let t95 = t85 - t75 * t88;
-    let t96 = t86 + t90 - t75 * t89;
-    let t97 = t65 + t64 * t75 - dq1 * t74;
-    let t98 = t66 + dq1 * t73 - t63 * t75;
-    let t99 = t63 * t74 - t64 * t73;
+    let t90 = p.m2 * fma(t75, t75, fma(t74, t74, t73 * t73));
+    let t91 = fma(-t73, t87, t81) + t90;
+    let t92 = fma(-t74, t87, t82);
+    let t93 = fma(-t75, t87, t83);
+    let t94 = fma(-t74, t88, t84 + t90);
+    let t95 = fma(-t75, t88, t85);
+    let t96 = fma(-t75, t89, t86 + t90);
+    let t97 = fma(-dq1, t74, fma(t64, t75, t65));
+    let t98 = fma(-t63, t75, fma(dq1, t73, t66));
+    let t99 = fma(-t64, t73, t63 * t74);
     let t100 = t64 * t83;
     let t101 = dq1 * t82;
     let t102 = t63 * t85;
     let t103 = p.m2 * t97;
     let t104 = p.m2 * t98;
     let t105 = p.m2 * t99;
-    let t106 = p.m2 * (t73 * t97 + t74 * t98 + t75 * t99);
+    let t106 = p.m2 * fma(t75, t99, fma(t74, t98, t73 * t97));
     let t107 = -t11 * t29;
     let t108 = t12 * t29;
-    let t109 = t11 * t23 - t12 * t26;
-    let t110 = t63 + dq3 * t12;
-    let t111 = t64 + dq3 * t11;
-    let t112 = t65 + dq3 * t107;
-    let t113 = t66 + dq3 * t108;
+    let t109 = fma(-t12, t26, t11 * t23);
+    let t110 = fma(dq3, t12, t63);
+    let t111 = fma(dq3, t11, t64);
+    let t112 = fma(dq3, t107, t65);
+    let t113 = fma(dq3, t108, t66);
     let t114 = dq3 * t109;
-    let t115 = t11 * t110 - t12 * t111;
-    let t116 = t109 * t111 - dq1 * t108 - t11 * t114;
-    let t117 = dq1 * t107 - t109 * t110 + t12 * t114;
-    let t118 = t108 * t110 - t107 * t111 + t11 * t112 - t12 * t113;
-    let t119 = t23 + p.c3x * t21 + p.c3y * t12 + p.c3z * t22;
-    let t120 = t26 + p.c3x * t24 + p.c3y * t11 + p.c3z * t25;
-    let t121 = t29 + p.c3x * t27 + p.c3z * t28;
-    let t122 = p.i3xx * t21 + p.i3xy * t12 + p.i3xz * t22;
-    let t123 = p.i3xy * t21 + p.i3yy * t12 + p.i3yz * t22;
-    let t124 = p.i3xz * t21 + p.i3yz * t12 + p.i3zz * t22;
-    let t125 = p.i3xx * t24 + p.i3xy * t11 + p.i3xz * t25;
-    let t126 = p.i3xz * t24 + p.i3yz * t11 + p.i3zz * t25;
-    let t127 = t21 * t122 + t12 * t123 + t22 * t124;
-    let t128 = t24 * t122 + t11 * t123 + t25 * t124;
-    let t129 = t27 * t122 + t28 * t124;
-    let t130 = t24 * t125 + t11 * (p.i3xy * t24 + p.i3yy * t11 + p.i3yz * t25)
-        + t25 * t126;
-    let t131 = t27 * t125 + t28 * t126;
-    let t132 = t27 * (p.i3xx * t27 + p.i3xz * t28) + t28 * (p.i3xz * t27 + p.i3zz * t28);
+    let t115 = fma(-t12, t111, t11 * t110);
+    let t116 = fma(-t11, t114, fma(-dq1, t108, t109 * t111));
+    let t117 = fma(t12, t114, fma(-t109, t110, dq1 * t107));
+    let t118 = fma(-t12, t113, fma(t11, t112, fma(-t107, t111, t108 * t110)));
+    let t119 = fma(p.c3z, t22, fma(p.c3y, t12, fma(p.c3x, t21, t23)));
+    let t120 = fma(p.c3z, t25, fma(p.c3y, t11, fma(p.c3x, t24, t26)));
+    let t121 = fma(p.c3z, t28, fma(p.c3x, t27, t29));
+    let t122 = fma(p.i3xz, t22, fma(p.i3xy, t12, p.i3xx * t21));
+    let t123 = fma(p.i3yz, t22, fma(p.i3yy, t12, p.i3xy * t21));
+    let t124 = fma(p.i3zz, t22, fma(p.i3yz, t12, p.i3xz * t21));
+    let t125 = fma(p.i3xz, t25, fma(p.i3xy, t11, p.i3xx * t24));
+    let t126 = fma(p.i3zz, t25, fma(p.i3yz, t11, p.i3xz * t24));
+    let t127 = fma(t22, t124, fma(t12, t123, t21 * t122));
+    let t128 = fma(t25, t124, fma(t11, t123, t24 * t122));
+    let t129 = fma(t28, t124, t27 * t122);
+    let t130 = fma(
+        t25,
+        t126,
+        fma(t11, fma(p.i3yz, t25, fma(p.i3yy, t11, p.i3xy * t24)), t24 * t125),
+    );
+    let t131 = fma(t28, t126, t27 * t125);
+    let t132 = fma(
+        t28,
+        fma(p.i3zz, t28, p.i3xz * t27),
+        t27 * fma(p.i3xz, t28, p.i3xx * t27),
+    );
     let t133 = p.m3 * t119;
     let t134 = p.m3 * t120;
     let t135 = p.m3 * t121;
-    let t136 = p.m3 * (t119 * t119 + t120 * t120 + t121 * t121);
-    let t137 = t127 - t119 * t133 + t136;
-    let t138 = t128 - t120 * t133;
-    let t139 = t129 - t121 * t133;
-    let t140 = t130 + t136 - t120 * t134;
-    let t141 = t131 - t121 * t134;
-    let t142 = t132 + t136 - t121 * t135;
-    let t143 = t112 + t111 * t121 - dq1 * t120;
-    let t144 = t113 + dq1 * t119 - t110 * t121;
-    let t145 = t114 + t110 * t120 - t111 * t119;
+    let t136 = p.m3 * fma(t121, t121, fma(t120, t120, t119 * t119));
+    let t137 = fma(-t119, t133, t127) + t136;
+    let t138 = fma(-t120, t133, t128);
+    let t139 = fma(-t121, t133, t129);
+    let t140 = fma(-t120, t134, t130 + t136);
+    let t141 = fma(-t121, t134, t131);
+    let t142 = fma(-t121, t135, t132 + t136);
+    let t143 = fma(-dq1, t120, fma(t111, t121, t112));
+    let t144 = fma(-t110, t121, fma(dq1, t119, t113));
+    let t145 = fma(-t111, t119, fma(t110, t120, t114));
     let t146 = t111 * t129;
     let t147 = dq1 * t128;
     let t148 = t110 * t131;
     let t149 = p.m3 * t143;
     let t150 = p.m3 * t144;
     let t151 = p.m3 * t145;
-    let t152 = p.m3 * (t119 * t143 + t120 * t144 + t121 * t145);
+    let t152 = p.m3 * fma(t121, t145, fma(t120, t144, t119 * t143));
     let t153 = -t11 * t38;
     let t154 = t12 * t38;
-    let t155 = t11 * t32 - t12 * t35;
-    let t156 = t110 + dq4 * t12;
-    let t157 = t111 + dq4 * t11;
-    let t158 = t112 + dq4 * t153;
-    let t159 = t113 + dq4 * t154;
-    let t160 = t114 + dq4 * t155;
-    let t161 = t11 * t156 - t12 * t157;
-    let t162 = t155 * t157 - dq1 * t154 - t11 * t160;
-    let t163 = dq1 * t153 - t155 * t156 + t12 * t160;
-    let t164 = t154 * t156 - t153 * t157 + t11 * t158 - t12 * t159;
-    let t165 = t32 + p.c4x * t30 + p.c4y * t12 + p.c4z * t31;
-    let t166 = t35 + p.c4x * t33 + p.c4y * t11 + p.c4z * t34;
-    let t167 = t38 + p.c4x * t36 + p.c4z * t37;
-    let t168 = p.i4xx * t30 + p.i4xy * t12 + p.i4xz * t31;
-    let t169 = p.i4xy * t30 + p.i4yy * t12 + p.i4yz * t31;
-    let t170 = p.i4xz * t30 + p.i4yz * t12 + p.i4zz * t31;
-    let t171 = p.i4xx * t33 + p.i4xy * t11 + p.i4xz * t34;
-    let t172 = p.i4xz * t33 + p.i4yz * t11 + p.i4zz * t34;
-    let t173 = t30 * t168 + t12 * t169 + t31 * t170;
-    let t174 = t33 * t168 + t11 * t169 + t34 * t170;
-    let t175 = t36 * t168 + t37 * t170;
-    let t176 = t33 * t171 + t11 * (p.i4xy * t33 + p.i4yy * t11 + p.i4yz * t34)
-        + t34 * t172;
-    let t177 = t36 * t171 + t37 * t172;
-    let t178 = t36 * (p.i4xx * t36 + p.i4xz * t37) + t37 * (p.i4xz * t36 + p.i4zz * t37);
+    let t155 = fma(-t12, t35, t11 * t32);
+    let t156 = fma(dq4, t12, t110);
+    let t157 = fma(dq4, t11, t111);
+    let t158 = fma(dq4, t153, t112);
+    let t159 = fma(dq4, t154, t113);
+    let t160 = fma(dq4, t155, t114);
+    let t161 = fma(-t12, t157, t11 * t156);
+    let t162 = fma(-t11, t160, fma(-dq1, t154, t155 * t157));
+    let t163 = fma(t12, t160, fma(-t155, t156, dq1 * t153));
+    let t164 = fma(-t12, t159, fma(t11, t158, fma(-t153, t157, t154 * t156)));
+    let t165 = fma(p.c4z, t31, fma(p.c4y, t12, fma(p.c4x, t30, t32)));
+    let t166 = fma(p.c4z, t34, fma(p.c4y, t11, fma(p.c4x, t33, t35)));
+    let t167 = fma(p.c4z, t37, fma(p.c4x, t36, t38));
+    let t168 = fma(p.i4xz, t31, fma(p.i4xy, t12, p.i4xx * t30));
+    let t169 = fma(p.i4yz, t31, fma(p.i4yy, t12, p.i4xy * t30));
+    let t170 = fma(p.i4zz, t31, fma(p.i4yz, t12, p.i4xz * t30));
+    let t171 = fma(p.i4xz, t34, fma(p.i4xy, t11, p.i4xx * t33));
+    let t172 = fma(p.i4zz, t34, fma(p.i4yz, t11, p.i4xz * t33));
+    let t173 = fma(t31, t170, fma(t12, t169, t30 * t168));
+    let t174 = fma(t34, t170, fma(t11, t169, t33 * t168));
+    let t175 = fma(t37, t170, t36 * t168);
+    let t176 = fma(
+        t34,
+        t172,
+        fma(t11, fma(p.i4yz, t34, fma(p.i4yy, t11, p.i4xy * t33)), t33 * t171),
+    );
+    let t177 = fma(t37, t172, t36 * t171);
+    let t178 = fma(
+        t37,
+        fma(p.i4zz, t37, p.i4xz * t36),
+        t36 * fma(p.i4xz, t37, p.i4xx * t36),
+    );
     let t179 = p.m4 * t165;
     let t180 = p.m4 * t166;
     let t181 = p.m4 * t167;
-    let t182 = p.m4 * (t165 * t165 + t166 * t166 + t167 * t167);
-    let t183 = t173 - t165 * t179 + t182;
-    let t184 = t174 - t166 * t179;
-    let t185 = t175 - t167 * t179;
-    let t186 = t176 + t182 - t166 * t180;
-    let t187 = t177 - t167 * t180;
-    let t188 = t178 + t182 - t167 * t181;
-    let t189 = t158 + t157 * t167 - dq1 * t166;
-    let t190 = t159 + dq1 * t165 - t156 * t167;
-    let t191 = t160 + t156 * t166 - t157 * t165;
+    let t182 = p.m4 * fma(t167, t167, fma(t166, t166, t165 * t165));
+    let t183 = fma(-t165, t179, t173) + t182;
+    let t184 = fma(-t166, t179, t174);
+    let t185 = fma(-t167, t179, t175);
+    let t186 = fma(-t166, t180, t176 + t182);
+    let t187 = fma(-t167, t180, t177);
+    let t188 = fma(-t167, t181, t178 + t182);
+    let t189 = fma(-dq1, t166, fma(t157, t167, t158));
+    let t190 = fma(-t156, t167, fma(dq1, t165, t159));
+    let t191 = fma(-t157, t165, fma(t156, t166, t160));
     let t192 = t157 * t175;
     let t193 = dq1 * t174;
     let t194 = t156 * t177;
     let t195 = p.m4 * t189;
     let t196 = p.m4 * t190;
     let t197 = p.m4 * t191;
-    let t198 = p.m4 * (t165 * t189 + t166 * t190 + t167 * t191);
-    let t199 = t37 * t44 - t34 * t47;
-    let t200 = t31 * t47 - t37 * t41;
-    let t201 = t34 * t41 - t31 * t44;
-    let t202 = t156 + dq5 * t31;
-    let t203 = t157 + dq5 * t34;
-    let t204 = dq1 + dq5 * t37;
-    let t205 = t158 + dq5 * t199;
-    let t206 = t159 + dq5 * t200;
-    let t207 = t160 + dq5 * t201;
-    let t208 = t37 * t203 - t34 * t204;
-    let t209 = t31 * t204 - t37 * t202;
-    let t210 = t34 * t202 - t31 * t203;
-    let t211 = t201 * t203 - t200 * t204 + t37 * t206 - t34 * t207;
-    let t212 = t199 * t204 - t201 * t202 + t31 * t207 - t37 * t205;
-    let t213 = t200 * t202 - t199 * t203 + t34 * t205 - t31 * t206;
-    let t214 = t41 + p.c5x * t39 + p.c5z * t31;
-    let t215 = t44 + p.c5x * t42 + p.c5z * t34;
-    let t216 = t47 + p.c5x * t45 + p.c5z * t37;
-    let t217 = p.i5xx * t39 + p.i5xy * t40 + p.i5xz * t31;
-    let t218 = p.i5xy * t39 + p.i5yy * t40 + p.i5yz * t31;
-    let t219 = p.i5xz * t39 + p.i5yz * t40 + p.i5zz * t31;
-    let t220 = p.i5xx * t42 + p.i5xy * t43 + p.i5xz * t34;
-    let t221 = p.i5xy * t42 + p.i5yy * t43 + p.i5yz * t34;
-    let t222 = p.i5xz * t42 + p.i5yz * t43 + p.i5zz * t34;
-    let t223 = t39 * t217 + t40 * t218 + t31 * t219;
-    let t224 = t42 * t217 + t43 * t218 + t34 * t219;
-    let t225 = t45 * t217 + t46 * t218 + t37 * t219;
-    let t226 = t42 * t220 + t43 * t221 + t34 * t222;
-    let t227 = t45 * t220 + t46 * t221 + t37 * t222;
-    let t228 = t45 * (p.i5xx * t45 + p.i5xy * t46 + p.i5xz * t37)
-        + t46 * (p.i5xy * t45 + p.i5yy * t46 + p.i5yz * t37)
-        + t37 * (p.i5xz * t45 + p.i5yz * t46 + p.i5zz * t37);
+    let t198 = p.m4 * fma(t167, t191, fma(t166, t190, t165 * t189));
+    let t199 = fma(-t34, t47, t37 * t44);
+    let t200 = fma(-t37, t41, t31 * t47);
+    let t201 = fma(-t31, t44, t34 * t41);
+    let t202 = fma(dq5, t31, t156);
+    let t203 = fma(dq5, t34, t157);
+    let t204 = fma(dq5, t37, dq1);
+    let t205 = fma(dq5, t199, t158);
+    let t206 = fma(dq5, t200, t159);
+    let t207 = fma(dq5, t201, t160);
+    let t208 = fma(-t34, t204, t37 * t203);
+    let t209 = fma(-t37, t202, t31 * t204);
+    let t210 = fma(-t31, t203, t34 * t202);
+    let t211 = fma(-t34, t207, fma(t37, t206, fma(-t200, t204, t201 * t203)));
+    let t212 = fma(-t37, t205, fma(t31, t207, fma(-t201, t202, t199 * t204)));
+    let t213 = fma(-t31, t206, fma(t34, t205, fma(-t199, t203, t200 * t202)));
+    let t214 = fma(p.c5z, t31, fma(p.c5x, t39, t41));
+    let t215 = fma(p.c5z, t34, fma(p.c5x, t42, t44));
+    let t216 = fma(p.c5z, t37, fma(p.c5x, t45, t47));
+    let t217 = fma(p.i5xz, t31, fma(p.i5xy, t40, p.i5xx * t39));
+    let t218 = fma(p.i5yz, t31, fma(p.i5yy, t40, p.i5xy * t39));
+    let t219 = fma(p.i5zz, t31, fma(p.i5yz, t40, p.i5xz * t39));
+    let t220 = fma(p.i5xz, t34, fma(p.i5xy, t43, p.i5xx * t42));
+    let t221 = fma(p.i5yz, t34, fma(p.i5yy, t43, p.i5xy * t42));
+    let t222 = fma(p.i5zz, t34, fma(p.i5yz, t43, p.i5xz * t42));
+    let t223 = fma(t31, t219, fma(t40, t218, t39 * t217));
+    let t224 = fma(t34, t219, fma(t43, t218, t42 * t217));
+    let t225 = fma(t37, t219, fma(t46, t218, t45 * t217));
+    let t226 = fma(t34, t222, fma(t43, t221, t42 * t220));
+    let t227 = fma(t37, t222, fma(t46, t221, t45 * t220));
+    let t228 = fma(
+        t37,
+        fma(p.i5zz, t37, fma(p.i5yz, t46, p.i5xz * t45)),
+        fma(
+            t46,
+            fma(p.i5yz, t37, fma(p.i5yy, t46, p.i5xy * t45)),
+            t45 * fma(p.i5xz, t37, fma(p.i5xy, t46, p.i5xx * t45)),
+        ),
+    );
     let t229 = p.m5 * t214;
     let t230 = p.m5 * t215;
     let t231 = p.m5 * t216;
-    let t232 = p.m5 * (t214 * t214 + t215 * t215 + t216 * t216);
-    let t233 = t223 - t214 * t229 + t232;
-    let t234 = t224 - t215 * t229;
-    let t235 = t225 - t216 * t229;
-    let t236 = t226 + t232 - t215 * t230;
-    let t237 = t227 - t216 * t230;
-    let t238 = t228 + t232 - t216 * t231;
-    let t239 = t205 + t203 * t216 - t204 * t215;
-    let t240 = t206 + t204 * t214 - t202 * t216;
-    let t241 = t207 + t202 * t215 - t203 * t214;
+    let t232 = p.m5 * fma(t216, t216, fma(t215, t215, t214 * t214));
+    let t233 = fma(-t214, t229, t223) + t232;
+    let t234 = fma(-t215, t229, t224);
+    let t235 = fma(-t216, t229, t225);
+    let t236 = fma(-t215, t230, t226 + t232);
+    let t237 = fma(-t216, t230, t227);
+    let t238 = fma(-t216, t231, t228 + t232);
+    let t239 = fma(-t204, t215, fma(t203, t216, t205));
+    let t240 = fma(-t202, t216, fma(t204, t214, t206));
+    let t241 = fma(-t203, t214, fma(t202, t215, t207));
     let t242 = t203 * t225;
     let t243 = t204 * t224;
     let t244 = t202 * t227;
     let t245 = p.m5 * t239;
     let t246 = p.m5 * t240;
     let t247 = p.m5 * t241;
-    let t248 = p.m5 * (t214 * t239 + t215 * t240 + t216 * t241);
-    let t249 = t45 * t53 - t42 * t56;
-    let t250 = t39 * t56 - t45 * t50;
-    let t251 = t42 * t50 - t39 * t53;
-    let t252 = t202 + dq6 * t39;
-    let t253 = t203 + dq6 * t42;
-    let t254 = t204 + dq6 * t45;
-    let t255 = t205 + dq6 * t249;
-    let t256 = t206 + dq6 * t250;
-    let t257 = t207 + dq6 * t251;
-    let t258 = t45 * t253 - t42 * t254;
-    let t259 = t39 * t254 - t45 * t252;
-    let t260 = t42 * t252 - t39 * t253;
-    let t261 = t251 * t253 - t250 * t254 + t45 * t256 - t42 * t257;
-    let t262 = t249 * t254 - t251 * t252 + t39 * t257 - t45 * t255;
-    let t263 = t250 * t252 - t249 * t253 + t42 * t255 - t39 * t256;
-    let t264 = t50 + p.c6x * t39 + p.c6y * t48 + p.c6z * t49;
-    let t265 = t53 + p.c6x * t42 + p.c6y * t51 + p.c6z * t52;
-    let t266 = t56 + p.c6x * t45 + p.c6y * t54 + p.c6z * t55;
-    let t267 = p.i6xx * t39 + p.i6xy * t48 + p.i6xz * t49;
-    let t268 = p.i6xy * t39 + p.i6yy * t48 + p.i6yz * t49;
-    let t269 = p.i6xz * t39 + p.i6yz * t48 + p.i6zz * t49;
-    let t270 = p.i6xx * t42 + p.i6xy * t51 + p.i6xz * t52;
-    let t271 = p.i6xy * t42 + p.i6yy * t51 + p.i6yz * t52;
-    let t272 = p.i6xz * t42 + p.i6yz * t51 + p.i6zz * t52;
-    let t273 = t39 * t267 + t48 * t268 + t49 * t269;
-    let t274 = t42 * t267 + t51 * t268 + t52 * t269;
-    let t275 = t45 * t267 + t54 * t268 + t55 * t269;
-    let t276 = t42 * t270 + t51 * t271 + t52 * t272;
-    let t277 = t45 * t270 + t54 * t271 + t55 * t272;
-    let t278 = t45 * (p.i6xx * t45 + p.i6xy * t54 + p.i6xz * t55)
-        + t54 * (p.i6xy * t45 + p.i6yy * t54 + p.i6yz * t55)
-        + t55 * (p.i6xz * t45 + p.i6yz * t54 + p.i6zz * t55);
+    let t248 = p.m5 * fma(t216, t241, fma(t215, t240, t214 * t239));
+    let t249 = fma(-t42, t56, t45 * t53);
+    let t250 = fma(-t45, t50, t39 * t56);
+    let t251 = fma(-t39, t53, t42 * t50);
+    let t252 = fma(dq6, t39, t202);
+    let t253 = fma(dq6, t42, t203);
+    let t254 = fma(dq6, t45, t204);
+    let t255 = fma(dq6, t249, t205);
+    let t256 = fma(dq6, t250, t206);
+    let t257 = fma(dq6, t251, t207);
+    let t258 = fma(-t42, t254, t45 * t253);
+    let t259 = fma(-t45, t252, t39 * t254);
+    let t260 = fma(-t39, t253, t42 * t252);
+    let t261 = fma(-t42, t257, fma(t45, t256, fma(-t250, t254, t251 * t253)));
+    let t262 = fma(-t45, t255, fma(t39, t257, fma(-t251, t252, t249 * t254)));
+    let t263 = fma(-t39, t256, fma(t42, t255, fma(-t249, t253, t250 * t252)));
+    let t264 = fma(p.c6z, t49, fma(p.c6y, t48, fma(p.c6x, t39, t50)));
+    let t265 = fma(p.c6z, t52, fma(p.c6y, t51, fma(p.c6x, t42, t53)));
+    let t266 = fma(p.c6z, t55, fma(p.c6y, t54, fma(p.c6x, t45, t56)));
+    let t267 = fma(p.i6xz, t49, fma(p.i6xy, t48, p.i6xx * t39));
+    let t268 = fma(p.i6yz, t49, fma(p.i6yy, t48, p.i6xy * t39));
+    let t269 = fma(p.i6zz, t49, fma(p.i6yz, t48, p.i6xz * t39));
+    let t270 = fma(p.i6xz, t52, fma(p.i6xy, t51, p.i6xx * t42));
+    let t271 = fma(p.i6yz, t52, fma(p.i6yy, t51, p.i6xy * t42));
+    let t272 = fma(p.i6zz, t52, fma(p.i6yz, t51, p.i6xz * t42));
+    let t273 = fma(t49, t269, fma(t48, t268, t39 * t267));
+    let t274 = fma(t52, t269, fma(t51, t268, t42 * t267));
+    let t275 = fma(t55, t269, fma(t54, t268, t45 * t267));
+    let t276 = fma(t52, t272, fma(t51, t271, t42 * t270));
+    let t277 = fma(t55, t272, fma(t54, t271, t45 * t270));
+    let t278 = fma(
+        t55,
+        fma(p.i6zz, t55, fma(p.i6yz, t54, p.i6xz * t45)),
+        fma(
+            t54,
+            fma(p.i6yz, t55, fma(p.i6yy, t54, p.i6xy * t45)),
+            t45 * fma(p.i6xz, t55, fma(p.i6xy, t54, p.i6xx * t45)),
+        ),
+    );
     let t279 = p.m6 * t264;
     let t280 = p.m6 * t265;
     let t281 = p.m6 * t266;
-    let t282 = p.m6 * (t264 * t264 + t265 * t265 + t266 * t266);
-    let t283 = t273 - t264 * t279 + t282;
-    let t284 = t274 - t265 * t279;
-    let t285 = t275 - t266 * t279;
-    let t286 = t276 + t282 - t265 * t280;
-    let t287 = t277 - t266 * t280;
-    let t288 = t278 + t282 - t266 * t281;
-    let t289 = t255 + t253 * t266 - t254 * t265;
-    let t290 = t256 + t254 * t264 - t252 * t266;
-    let t291 = t257 + t252 * t265 - t253 * t264;
+    let t282 = p.m6 * fma(t266, t266, fma(t265, t265, t264 * t264));
+    let t283 = fma(-t264, t279, t273) + t282;
+    let t284 = fma(-t265, t279, t274);
+    let t285 = fma(-t266, t279, t275);
+    let t286 = fma(-t265, t280, t276 + t282);
+    let t287 = fma(-t266, t280, t277);
+    let t288 = fma(-t266, t281, t278 + t282);
+    let t289 = fma(-t254, t265, fma(t253, t266, t255));
+    let t290 = fma(-t252, t266, fma(t254, t264, t256));
+    let t291 = fma(-t253, t264, fma(t252, t265, t257));
     let t292 = t253 * t275;
     let t293 = t254 * t274;
     let t294 = t252 * t277;
     let t295 = p.m6 * t289;
     let t296 = p.m6 * t290;
     let t297 = p.m6 * t291;
-    let t298 = p.m6 * (t264 * t289 + t265 * t290 + t266 * t291);
-    let t299 = 2.0 * t292 - 2.0 * t293 + 2.0 * t298 - 2.0 * t264 * t295;
-    let t300 = t254 * t273 - t252 * t275 + t253 * t277 - t254 * t276 - t265 * t295
-        - t264 * t296;
-    let t301 = t252 * t274 - t253 * t273 + t253 * t278 - t254 * t277 - t266 * t295
-        - t264 * t297;
-    let t302 = 2.0 * t293 - 2.0 * t294 + 2.0 * t298 - 2.0 * t265 * t296;
-    let t303 = t252 * t276 - t253 * t274 + t254 * t275 - t252 * t278 - t266 * t296
-        - t265 * t297;
-    let t304 = 2.0 * t294 - 2.0 * t292 + 2.0 * t298 - 2.0 * t266 * t297;
-    let t305 = t252 * t283 + t253 * t284 + t254 * t285 + t257 * t280 - t256 * t281;
-    let t306 = t252 * t284 + t253 * t286 + t254 * t287 + t255 * t281 - t257 * t279;
-    let t307 = t252 * t285 + t253 * t287 + t254 * t288 + t256 * t279 - t255 * t280;
-    let t308 = p.m6 * t255 - t254 * t280 + t253 * t281;
-    let t309 = p.m6 * t256 - t252 * t281 + t254 * t279;
-    let t310 = p.m6 * t257 - t253 * t279 + t252 * t280;
-    let t311 = t39 * t283 + t42 * t284 + t45 * t285 + t251 * t280 - t250 * t281;
-    let t312 = t39 * t284 + t42 * t286 + t45 * t287 + t249 * t281 - t251 * t279;
-    let t313 = t39 * t285 + t42 * t287 + t45 * t288 + t250 * t279 - t249 * t280;
-    let t314 = p.m6 * t249 - t45 * t280 + t42 * t281;
-    let t315 = p.m6 * t250 - t39 * t281 + t45 * t279;
-    let t316 = p.m6 * t251 - t42 * t279 + t39 * t280;
+    let t298 = p.m6 * fma(t266, t291, fma(t265, t290, t264 * t289));
+    let t299 = fma(-2.0 * t264, t295, fma(2.0, t298, fma(-2.0, t293, 2.0 * t292)));
+    let t0_f = fma(-t254, t276, fma(t253, t277, fma(-t252, t275, t254 * t273)));
+    let t300 = fma(-t264, t296, fma(-t265, t295, t0_f));
+    let t1_f = fma(-t254, t277, fma(t253, t278, fma(-t253, t273, t252 * t274)));
+    let t301 = fma(-t264, t297, fma(-t266, t295, t1_f));
+    let t302 = fma(-2.0 * t265, t296, fma(2.0, t298, fma(-2.0, t294, 2.0 * t293)));
+    let t2_f = fma(-t252, t278, fma(t254, t275, fma(-t253, t274, t252 * t276)));
+    let t303 = fma(-t265, t297, fma(-t266, t296, t2_f));
+    let t304 = fma(-2.0 * t266, t297, fma(2.0, t298, fma(-2.0, t292, 2.0 * t294)));
+    let t3_f = fma(t257, t280, fma(t254, t285, fma(t253, t284, t252 * t283)));
+    let t305 = fma(-t256, t281, t3_f);
+    let t4_f = fma(t255, t281, fma(t254, t287, fma(t253, t286, t252 * t284)));
+    let t306 = fma(-t257, t279, t4_f);
+    let t5_f = fma(t256, t279, fma(t254, t288, fma(t253, t287, t252 * t285)));
+    let t307 = fma(-t255, t280, t5_f);
+    let t308 = fma(t253, t281, fma(-t254, t280, p.m6 * t255));
+    let t309 = fma(t254, t279, fma(-t252, t281, p.m6 * t256));
+    let t310 = fma(t252, t280, fma(-t253, t279, p.m6 * t257));
+    let t6_f = fma(t251, t280, fma(t45, t285, fma(t42, t284, t39 * t283)));
+    let t311 = fma(-t250, t281, t6_f);
+    let t7_f = fma(t249, t281, fma(t45, t287, fma(t42, t286, t39 * t284)));
+    let t312 = fma(-t251, t279, t7_f);
+    let t8_f = fma(t250, t279, fma(t45, t288, fma(t42, t287, t39 * t285)));
+    let t313 = fma(-t249, t280, t8_f);
+    let t314 = fma(t42, t281, fma(-t45, t280, p.m6 * t249));
+    let t315 = fma(t45, t279, fma(-t39, t281, p.m6 * t250));
+    let t316 = fma(t39, t280, fma(-t42, t279, p.m6 * t251));
     let t317 = t39 * t299;
     let t318 = t42 * t300;
     let t319 = t45 * t301;
@@ -1808,30 +2157,39 @@ pub fn coriolis_times(
     let t353 = t39 * t310;
     let t354 = t39 * t309;
     let t355 = t42 * t308;
-    let t356 = t258 * t283 + t259 * t284 + t260 * t285 + t263 * t280 - t262 * t281
-        + 0.5 * t317 + 0.5 * t318 + 0.5 * t319 + 0.5 * t326 - 0.5 * t327 + 0.5 * t338
-        - 0.5 * t339 + 0.5 * t344 - 0.5 * t345;
-    let t357 = t258 * t284 + t259 * t286 + t260 * t287 + t261 * t281 - t263 * t279
-        + 0.5 * t320 + 0.5 * t321 + 0.5 * t322 + 0.5 * t328 - 0.5 * t329 + 0.5 * t340
-        - 0.5 * t341 + 0.5 * t346 - 0.5 * t347;
-    let t358 = t258 * t285 + t259 * t287 + t260 * t288 + t262 * t279 - t261 * t280
-        + 0.5 * t323 + 0.5 * t324 + 0.5 * t325 + 0.5 * t330 - 0.5 * t331 + 0.5 * t342
-        - 0.5 * t343 + 0.5 * t348 - 0.5 * t349;
-    let t359 = p.m6 * t261 - t260 * t280 + t259 * t281 - 0.5 * t332 + 0.5 * t333
-        + 0.5 * t350 - 0.5 * t351;
-    let t360 = p.m6 * t262 - t258 * t281 + t260 * t279 - 0.5 * t334 + 0.5 * t335
-        + 0.5 * t352 - 0.5 * t353;
-    let t361 = p.m6 * t263 - t259 * t279 + t258 * t280 - 0.5 * t336 + 0.5 * t337
-        + 0.5 * t354 - 0.5 * t355;
-    let t362 = 0.5 * t317 + 0.5 * t318 + 0.5 * t319 + 0.5 * t326 - 0.5 * t327
-        - 0.5 * t338 + 0.5 * t339 - 0.5 * t344 + 0.5 * t345;
-    let t363 = 0.5 * t320 + 0.5 * t321 + 0.5 * t322 + 0.5 * t328 - 0.5 * t329
-        - 0.5 * t340 + 0.5 * t341 - 0.5 * t346 + 0.5 * t347;
-    let t364 = 0.5 * t323 + 0.5 * t324 + 0.5 * t325 + 0.5 * t330 - 0.5 * t331
-        - 0.5 * t342 + 0.5 * t343 - 0.5 * t348 + 0.5 * t349;
-    let t365 = 0.5 * t333 - 0.5 * t332 - 0.5 * t350 + 0.5 * t351;
-    let t366 = 0.5 * t335 - 0.5 * t334 - 0.5 * t352 + 0.5 * t353;
-    let t367 = 0.5 * t337 - 0.5 * t336 - 0.5 * t354 + 0.5 * t355;
+    let t9_f = fma(t263, t280, fma(t260, t285, fma(t259, t284, t258 * t283)));
+    let t10_f = fma(0.5, t318, fma(0.5, t317, fma(-t262, t281, t9_f)));
+    let t11_f = fma(-0.5, t327, fma(0.5, t326, fma(0.5, t319, t10_f)));
+    let t12_f = fma(0.5, t344, fma(-0.5, t339, fma(0.5, t338, t11_f)));
+    let t356 = fma(-0.5, t345, t12_f);
+    let t13_f = fma(t261, t281, fma(t260, t287, fma(t259, t286, t258 * t284)));
+    let t14_f = fma(0.5, t321, fma(0.5, t320, fma(-t263, t279, t13_f)));
+    let t15_f = fma(-0.5, t329, fma(0.5, t328, fma(0.5, t322, t14_f)));
+    let t16_f = fma(0.5, t346, fma(-0.5, t341, fma(0.5, t340, t15_f)));
+    let t357 = fma(-0.5, t347, t16_f);
+    let t17_f = fma(t262, t279, fma(t260, t288, fma(t259, t287, t258 * t285)));
+    let t18_f = fma(0.5, t324, fma(0.5, t323, fma(-t261, t280, t17_f)));
+    let t19_f = fma(-0.5, t331, fma(0.5, t330, fma(0.5, t325, t18_f)));
+    let t20_f = fma(0.5, t348, fma(-0.5, t343, fma(0.5, t342, t19_f)));
+    let t358 = fma(-0.5, t349, t20_f);
+    let t21_f = fma(-0.5, t332, fma(t259, t281, fma(-t260, t280, p.m6 * t261)));
+    let t359 = fma(-0.5, t351, fma(0.5, t350, fma(0.5, t333, t21_f)));
+    let t22_f = fma(-0.5, t334, fma(t260, t279, fma(-t258, t281, p.m6 * t262)));
+    let t360 = fma(-0.5, t353, fma(0.5, t352, fma(0.5, t335, t22_f)));
+    let t23_f = fma(-0.5, t336, fma(t258, t280, fma(-t259, t279, p.m6 * t263)));
+    let t361 = fma(-0.5, t355, fma(0.5, t354, fma(0.5, t337, t23_f)));
+    let t24_f = fma(0.5, t326, fma(0.5, t319, fma(0.5, t318, 0.5 * t317)));
+    let t25_f = fma(0.5, t339, fma(-0.5, t338, fma(-0.5, t327, t24_f)));
+    let t362 = fma(0.5, t345, fma(-0.5, t344, t25_f));
+    let t26_f = fma(0.5, t328, fma(0.5, t322, fma(0.5, t321, 0.5 * t320)));
+    let t27_f = fma(0.5, t341, fma(-0.5, t340, fma(-0.5, t329, t26_f)));
+    let t363 = fma(0.5, t347, fma(-0.5, t346, t27_f));
+    let t28_f = fma(0.5, t330, fma(0.5, t325, fma(0.5, t324, 0.5 * t323)));
+    let t29_f = fma(0.5, t343, fma(-0.5, t342, fma(-0.5, t331, t28_f)));
+    let t364 = fma(0.5, t349, fma(-0.5, t348, t29_f));
+    let t365 = fma(0.5, t351, fma(-0.5, t350, fma(-0.5, t332, 0.5 * t333)));
+    let t366 = fma(0.5, t353, fma(-0.5, t352, fma(-0.5, t334, 0.5 * t335)));
+    let t367 = fma(0.5, t355, fma(-0.5, t354, fma(-0.5, t336, 0.5 * t337)));
     let t368 = p.m5 + p.m6;
     let t369 = t229 + t279;
     let t370 = t230 + t280;
@@ -1845,28 +2203,32 @@ pub fn coriolis_times(
     let t378 = t245 + t295;
     let t379 = t246 + t296;
     let t380 = t247 + t297;
-    let t381 = (2.0 * t242 - 2.0 * t243 + 2.0 * t248 - 2.0 * t214 * t245) + t299;
-    let t382 = (t204 * t223 - t202 * t225 + t203 * t227 - t204 * t226 - t215 * t245
-        - t214 * t246) + t300;
-    let t383 = (t202 * t224 - t203 * t223 + t203 * t228 - t204 * t227 - t216 * t245
-        - t214 * t247) + t301;
-    let t384 = (2.0 * t243 - 2.0 * t244 + 2.0 * t248 - 2.0 * t215 * t246) + t302;
-    let t385 = (t202 * t226 - t203 * t224 + t204 * t225 - t202 * t228 - t216 * t246
-        - t215 * t247) + t303;
-    let t386 = (2.0 * t244 - 2.0 * t242 + 2.0 * t248 - 2.0 * t216 * t247) + t304;
-    let t387 = (t202 * t233 + t203 * t234 + t204 * t235 + t207 * t230 - t206 * t231)
-        + t305;
-    let t388 = (t202 * t234 + t203 * t236 + t204 * t237 + t205 * t231 - t207 * t229)
-        + t306;
-    let t389 = (t202 * t235 + t203 * t237 + t204 * t238 + t206 * t229 - t205 * t230)
-        + t307;
-    let t390 = (p.m5 * t205 - t204 * t230 + t203 * t231) + t308;
-    let t391 = (p.m5 * t206 - t202 * t231 + t204 * t229) + t309;
-    let t392 = (p.m5 * t207 - t203 * t229 + t202 * t230) + t310;
-    let t393 = t31 * t374 + t34 * t376 + t37 * t377 + t200 * t369 - t199 * t370;
-    let t394 = t199 * t368 - t37 * t370 + t34 * t371;
-    let t395 = t200 * t368 - t31 * t371 + t37 * t369;
-    let t396 = t201 * t368 - t34 * t369 + t31 * t370;
+    let t381 = fma(-2.0 * t214, t245, fma(2.0, t248, fma(-2.0, t243, 2.0 * t242)))
+        + t299;
+    let t30_f = fma(-t204, t226, fma(t203, t227, fma(-t202, t225, t204 * t223)));
+    let t382 = fma(-t214, t246, fma(-t215, t245, t30_f)) + t300;
+    let t31_f = fma(-t204, t227, fma(t203, t228, fma(-t203, t223, t202 * t224)));
+    let t383 = fma(-t214, t247, fma(-t216, t245, t31_f)) + t301;
+    let t384 = fma(-2.0 * t215, t246, fma(2.0, t248, fma(-2.0, t244, 2.0 * t243)))
+        + t302;
+    let t32_f = fma(-t202, t228, fma(t204, t225, fma(-t203, t224, t202 * t226)));
+    let t385 = fma(-t215, t247, fma(-t216, t246, t32_f)) + t303;
+    let t386 = fma(-2.0 * t216, t247, fma(2.0, t248, fma(-2.0, t242, 2.0 * t244)))
+        + t304;
+    let t33_f = fma(t207, t230, fma(t204, t235, fma(t203, t234, t202 * t233)));
+    let t387 = fma(-t206, t231, t33_f) + t305;
+    let t34_f = fma(t205, t231, fma(t204, t237, fma(t203, t236, t202 * t234)));
+    let t388 = fma(-t207, t229, t34_f) + t306;
+    let t35_f = fma(t206, t229, fma(t204, t238, fma(t203, t237, t202 * t235)));
+    let t389 = fma(-t205, t230, t35_f) + t307;
+    let t390 = fma(t203, t231, fma(-t204, t230, p.m5 * t205)) + t308;
+    let t391 = fma(t204, t229, fma(-t202, t231, p.m5 * t206)) + t309;
+    let t392 = fma(t202, t230, fma(-t203, t229, p.m5 * t207)) + t310;
+    let t36_f = fma(t200, t369, fma(t37, t377, fma(t34, t376, t31 * t374)));
+    let t393 = fma(-t199, t370, t36_f);
+    let t394 = fma(t34, t371, fma(-t37, t370, t199 * t368));
+    let t395 = fma(t37, t369, fma(-t31, t371, t200 * t368));
+    let t396 = fma(t31, t370, fma(-t34, t369, t201 * t368));
     let t397 = t31 * t381;
     let t398 = t34 * t382;
     let t399 = t37 * t383;
@@ -1906,15 +2268,15 @@ pub fn coriolis_times(
     let t433 = t31 * t392;
     let t434 = t31 * t391;
     let t435 = t34 * t390;
-    let t436 = t211 * t368 - t210 * t370 + t209 * t371 - 0.5 * t412 + 0.5 * t413
-        + 0.5 * t430 - 0.5 * t431;
-    let t437 = t212 * t368 - t208 * t371 + t210 * t369 - 0.5 * t414 + 0.5 * t415
-        + 0.5 * t432 - 0.5 * t433;
-    let t438 = t213 * t368 - t209 * t369 + t208 * t370 - 0.5 * t416 + 0.5 * t417
-        + 0.5 * t434 - 0.5 * t435;
-    let t439 = 0.5 * t413 - 0.5 * t412 - 0.5 * t430 + 0.5 * t431;
-    let t440 = 0.5 * t415 - 0.5 * t414 - 0.5 * t432 + 0.5 * t433;
-    let t441 = 0.5 * t417 - 0.5 * t416 - 0.5 * t434 + 0.5 * t435;
+    let t37_f = fma(-0.5, t412, fma(t209, t371, fma(-t210, t370, t211 * t368)));
+    let t436 = fma(-0.5, t431, fma(0.5, t430, fma(0.5, t413, t37_f)));
+    let t38_f = fma(-0.5, t414, fma(t210, t369, fma(-t208, t371, t212 * t368)));
+    let t437 = fma(-0.5, t433, fma(0.5, t432, fma(0.5, t415, t38_f)));
+    let t39_f = fma(-0.5, t416, fma(t208, t370, fma(-t209, t369, t213 * t368)));
+    let t438 = fma(-0.5, t435, fma(0.5, t434, fma(0.5, t417, t39_f)));
+    let t439 = fma(0.5, t431, fma(-0.5, t430, fma(-0.5, t412, 0.5 * t413)));
+    let t440 = fma(0.5, t433, fma(-0.5, t432, fma(-0.5, t414, 0.5 * t415)));
+    let t441 = fma(0.5, t435, fma(-0.5, t434, fma(-0.5, t416, 0.5 * t417)));
     let t442 = p.m4 + t368;
     let t443 = t179 + t369;
     let t444 = t180 + t370;
@@ -1928,27 +2290,29 @@ pub fn coriolis_times(
     let t452 = t195 + t378;
     let t453 = t196 + t379;
     let t454 = t197 + t380;
-    let t455 = (2.0 * t192 - 2.0 * t193 + 2.0 * t198 - 2.0 * t165 * t195) + t381;
-    let t456 = (dq1 * t173 - t156 * t175 + t157 * t177 - dq1 * t176 - t166 * t195
-        - t165 * t196) + t382;
-    let t457 = (t156 * t174 - t157 * t173 + t157 * t178 - dq1 * t177 - t167 * t195
-        - t165 * t197) + t383;
-    let t458 = (2.0 * t193 - 2.0 * t194 + 2.0 * t198 - 2.0 * t166 * t196) + t384;
-    let t459 = (t156 * t176 - t157 * t174 + dq1 * t175 - t156 * t178 - t167 * t196
-        - t166 * t197) + t385;
-    let t460 = (t156 * t183 + t157 * t184 + dq1 * t185 + t160 * t180 - t159 * t181)
-        + t387;
-    let t461 = (t156 * t184 + t157 * t186 + dq1 * t187 + t158 * t181 - t160 * t179)
-        + t388;
-    let t462 = (t156 * t185 + t157 * t187 + dq1 * t188 + t159 * t179 - t158 * t180)
-        + t389;
-    let t463 = (p.m4 * t158 - dq1 * t180 + t157 * t181) + t390;
-    let t464 = (p.m4 * t159 - t156 * t181 + dq1 * t179) + t391;
-    let t465 = (p.m4 * t160 - t157 * t179 + t156 * t180) + t392;
-    let t466 = t12 * t448 + t11 * t450 + t154 * t443 - t153 * t444;
-    let t467 = t153 * t442 + t11 * t445;
-    let t468 = t154 * t442 - t12 * t445;
-    let t469 = t155 * t442 - t11 * t443 + t12 * t444;
+    let t455 = fma(-2.0 * t165, t195, fma(2.0, t198, fma(-2.0, t193, 2.0 * t192)))
+        + t381;
+    let t40_f = fma(-dq1, t176, fma(t157, t177, fma(-t156, t175, dq1 * t173)));
+    let t456 = fma(-t165, t196, fma(-t166, t195, t40_f)) + t382;
+    let t41_f = fma(-dq1, t177, fma(t157, t178, fma(-t157, t173, t156 * t174)));
+    let t457 = fma(-t165, t197, fma(-t167, t195, t41_f)) + t383;
+    let t458 = fma(-2.0 * t166, t196, fma(2.0, t198, fma(-2.0, t194, 2.0 * t193)))
+        + t384;
+    let t42_f = fma(-t156, t178, fma(dq1, t175, fma(-t157, t174, t156 * t176)));
+    let t459 = fma(-t166, t197, fma(-t167, t196, t42_f)) + t385;
+    let t43_f = fma(t160, t180, fma(dq1, t185, fma(t157, t184, t156 * t183)));
+    let t460 = fma(-t159, t181, t43_f) + t387;
+    let t44_f = fma(t158, t181, fma(dq1, t187, fma(t157, t186, t156 * t184)));
+    let t461 = fma(-t160, t179, t44_f) + t388;
+    let t45_f = fma(t159, t179, fma(dq1, t188, fma(t157, t187, t156 * t185)));
+    let t462 = fma(-t158, t180, t45_f) + t389;
+    let t463 = fma(t157, t181, fma(-dq1, t180, p.m4 * t158)) + t390;
+    let t464 = fma(dq1, t179, fma(-t156, t181, p.m4 * t159)) + t391;
+    let t465 = fma(t156, t180, fma(-t157, t179, p.m4 * t160)) + t392;
+    let t466 = fma(-t153, t444, fma(t154, t443, fma(t11, t450, t12 * t448)));
+    let t467 = fma(t11, t445, t153 * t442);
+    let t468 = fma(-t12, t445, t154 * t442);
+    let t469 = fma(t12, t444, fma(-t11, t443, t155 * t442));
     let t470 = t12 * t455;
     let t471 = t11 * t456;
     let t472 = t12 * t456;
@@ -1979,11 +2343,13 @@ pub fn coriolis_times(
     let t497 = t12 * t465;
     let t498 = t12 * t464;
     let t499 = t11 * t463;
-    let t500 = t162 * t442 - t161 * t444 + t68 * t445 + 0.5 * t482 + 0.5 * t496;
-    let t501 = t163 * t442 - t67 * t445 + t161 * t443 - 0.5 * t483 - 0.5 * t497;
-    let t502 = 0.5 * t482 - 0.5 * t496;
-    let t503 = 0.5 * t497 - 0.5 * t483;
-    let t504 = 0.5 * t485 - 0.5 * t484 - 0.5 * t498 + 0.5 * t499;
+    let t46_f = fma(0.5, t482, fma(t68, t445, fma(-t161, t444, t162 * t442)));
+    let t500 = fma(0.5, t496, t46_f);
+    let t47_f = fma(-0.5, t483, fma(t161, t443, fma(-t67, t445, t163 * t442)));
+    let t501 = fma(-0.5, t497, t47_f);
+    let t502 = fma(-0.5, t496, 0.5 * t482);
+    let t503 = fma(-0.5, t483, 0.5 * t497);
+    let t504 = fma(0.5, t499, fma(-0.5, t498, fma(-0.5, t484, 0.5 * t485)));
     let t505 = p.m3 + t442;
     let t506 = t133 + t443;
     let t507 = t134 + t444;
@@ -1997,27 +2363,29 @@ pub fn coriolis_times(
     let t515 = t149 + t452;
     let t516 = t150 + t453;
     let t517 = t151 + t454;
-    let t518 = (2.0 * t146 - 2.0 * t147 + 2.0 * t152 - 2.0 * t119 * t149) + t455;
-    let t519 = (dq1 * t127 - t110 * t129 + t111 * t131 - dq1 * t130 - t120 * t149
-        - t119 * t150) + t456;
-    let t520 = (t110 * t128 - t111 * t127 + t111 * t132 - dq1 * t131 - t121 * t149
-        - t119 * t151) + t457;
-    let t521 = (2.0 * t147 - 2.0 * t148 + 2.0 * t152 - 2.0 * t120 * t150) + t458;
-    let t522 = (t110 * t130 - t111 * t128 + dq1 * t129 - t110 * t132 - t121 * t150
-        - t120 * t151) + t459;
-    let t523 = (t110 * t137 + t111 * t138 + dq1 * t139 + t114 * t134 - t113 * t135)
-        + t460;
-    let t524 = (t110 * t138 + t111 * t140 + dq1 * t141 + t112 * t135 - t114 * t133)
-        + t461;
-    let t525 = (t110 * t139 + t111 * t141 + dq1 * t142 + t113 * t133 - t112 * t134)
-        + t462;
-    let t526 = (p.m3 * t112 - dq1 * t134 + t111 * t135) + t463;
-    let t527 = (p.m3 * t113 - t110 * t135 + dq1 * t133) + t464;
-    let t528 = (p.m3 * t114 - t111 * t133 + t110 * t134) + t465;
-    let t529 = t12 * t511 + t11 * t513 + t108 * t506 - t107 * t507;
-    let t530 = t107 * t505 + t11 * t508;
-    let t531 = t108 * t505 - t12 * t508;
-    let t532 = t109 * t505 - t11 * t506 + t12 * t507;
+    let t518 = fma(-2.0 * t119, t149, fma(2.0, t152, fma(-2.0, t147, 2.0 * t146)))
+        + t455;
+    let t48_f = fma(-dq1, t130, fma(t111, t131, fma(-t110, t129, dq1 * t127)));
+    let t519 = fma(-t119, t150, fma(-t120, t149, t48_f)) + t456;
+    let t49_f = fma(-dq1, t131, fma(t111, t132, fma(-t111, t127, t110 * t128)));
+    let t520 = fma(-t119, t151, fma(-t121, t149, t49_f)) + t457;
+    let t521 = fma(-2.0 * t120, t150, fma(2.0, t152, fma(-2.0, t148, 2.0 * t147)))
+        + t458;
+    let t50_f = fma(-t110, t132, fma(dq1, t129, fma(-t111, t128, t110 * t130)));
+    let t522 = fma(-t120, t151, fma(-t121, t150, t50_f)) + t459;
+    let t51_f = fma(t114, t134, fma(dq1, t139, fma(t111, t138, t110 * t137)));
+    let t523 = fma(-t113, t135, t51_f) + t460;
+    let t52_f = fma(t112, t135, fma(dq1, t141, fma(t111, t140, t110 * t138)));
+    let t524 = fma(-t114, t133, t52_f) + t461;
+    let t53_f = fma(t113, t133, fma(dq1, t142, fma(t111, t141, t110 * t139)));
+    let t525 = fma(-t112, t134, t53_f) + t462;
+    let t526 = fma(t111, t135, fma(-dq1, t134, p.m3 * t112)) + t463;
+    let t527 = fma(dq1, t133, fma(-t110, t135, p.m3 * t113)) + t464;
+    let t528 = fma(t110, t134, fma(-t111, t133, p.m3 * t114)) + t465;
+    let t529 = fma(-t107, t507, fma(t108, t506, fma(t11, t513, t12 * t511)));
+    let t530 = fma(t11, t508, t107 * t505);
+    let t531 = fma(-t12, t508, t108 * t505);
+    let t532 = fma(t12, t507, fma(-t11, t506, t109 * t505));
     let t533 = t12 * t518;
     let t534 = t11 * t519;
     let t535 = t12 * t519;
@@ -2044,8 +2412,8 @@ pub fn coriolis_times(
     let t556 = t108 * t526;
     let t557 = t11 * t528;
     let t558 = t12 * t528;
-    let t559 = 0.5 * t545 - 0.5 * t557;
-    let t560 = 0.5 * t558 - 0.5 * t546;
+    let t559 = fma(-0.5, t557, 0.5 * t545);
+    let t560 = fma(-0.5, t546, 0.5 * t558);
     let t561 = p.m2 + t505;
     let t562 = t87 + t506;
     let t563 = t88 + t507;
@@ -2054,170 +2422,367 @@ pub fn coriolis_times(
     let t566 = t93 + t511;
     let t567 = t95 + t513;
     let t568 = t105 + t517;
-    let t569 = (dq1 * t81 - t63 * t83 + t64 * t85 - dq1 * t84 - t74 * t103 - t73 * t104)
-        + t519;
-    let t570 = (t63 * t93 + t64 * t95 + dq1 * t96 + t66 * t87 - t65 * t88) + t525;
-    let t571 = (t63 * t88 - t64 * t87) + t528;
-    let t572 = t12
-        * ((t63 * t82 - t64 * t81 + t64 * t86 - dq1 * t85 - t75 * t103 - t73 * t105)
-            + t520);
-    let t573 = t11
-        * ((t63 * t84 - t64 * t82 + dq1 * t83 - t63 * t86 - t75 * t104 - t74 * t105)
-            + t522);
+    let t54_f = fma(-dq1, t84, fma(t64, t85, fma(-t63, t83, dq1 * t81)));
+    let t569 = fma(-t73, t104, fma(-t74, t103, t54_f)) + t519;
+    let t55_f = fma(t66, t87, fma(dq1, t96, fma(t64, t95, t63 * t93)));
+    let t570 = fma(-t65, t88, t55_f) + t525;
+    let t571 = fma(-t64, t87, t63 * t88) + t528;
+    let t56_f = fma(-dq1, t85, fma(t64, t86, fma(-t64, t81, t63 * t82)));
+    let t572 = t12 * (fma(-t73, t105, fma(-t75, t103, t56_f)) + t520);
+    let t57_f = fma(-t63, t86, fma(dq1, t83, fma(-t64, t82, t63 * t84)));
+    let t573 = t11 * (fma(-t74, t105, fma(-t75, t104, t57_f)) + t522);
     let t574 = t62 * (t103 + t515);
     let t575 = t61 * (t104 + t516);
-    let t576 = t12 * ((t63 * t92 + t64 * t94 + dq1 * t95 + t65 * t89) + t524);
-    let t577 = t11 * ((t63 * t91 + t64 * t92 + dq1 * t93 - t66 * t89) + t523);
-    let t578 = t61 * ((p.m2 * t66 - t63 * t89 + dq1 * t87) + t527);
-    let t579 = t62 * ((p.m2 * t65 - dq1 * t88 + t64 * t89) + t526);
-    let t580 = t12
-        * (t67 * t446 + t68 * t447 + t161 * t448 + t164 * t444 - t163 * t445 + 0.5 * t470
-            + 0.5 * t471 + 0.5 * t476 - 0.5 * t477 + 0.5 * t486 + 0.5 * t490
-            - 0.5 * t491);
-    let t581 = t11
-        * (t67 * t447 + t68 * t449 + t161 * t450 + t162 * t445 - t164 * t443 + 0.5 * t472
-            + 0.5 * t473 + 0.5 * t478 - 0.5 * t479 - 0.5 * t487 + 0.5 * t492
-            - 0.5 * t493);
-    let t582 = t12
-        * (t208 * t372 + t209 * t373 + t210 * t374 + t213 * t370 - t212 * t371
-            + 0.5 * t397 + 0.5 * t398 + 0.5 * t399 + 0.5 * t406 - 0.5 * t407 + 0.5 * t418
-            - 0.5 * t419 + 0.5 * t424 - 0.5 * t425);
-    let t583 = t11
-        * (t208 * t373 + t209 * t375 + t210 * t376 + t211 * t371 - t213 * t369
-            + 0.5 * t400 + 0.5 * t401 + 0.5 * t402 + 0.5 * t408 - 0.5 * t409 + 0.5 * t420
-            - 0.5 * t421 + 0.5 * t426 - 0.5 * t427);
+    let t576 = t12 * (fma(t65, t89, fma(dq1, t95, fma(t64, t94, t63 * t92))) + t524);
+    let t577 = t11 * (fma(-t66, t89, fma(dq1, t93, fma(t64, t92, t63 * t91))) + t523);
+    let t578 = t61 * (fma(dq1, t87, fma(-t63, t89, p.m2 * t66)) + t527);
+    let t579 = t62 * (fma(t64, t89, fma(-dq1, t88, p.m2 * t65)) + t526);
+    let t58_f = fma(t164, t444, fma(t161, t448, fma(t68, t447, t67 * t446)));
+    let t59_f = fma(0.5, t471, fma(0.5, t470, fma(-t163, t445, t58_f)));
+    let t60_f = fma(0.5, t486, fma(-0.5, t477, fma(0.5, t476, t59_f)));
+    let t580 = t12 * fma(-0.5, t491, fma(0.5, t490, t60_f));
+    let t61_f = fma(t162, t445, fma(t161, t450, fma(t68, t449, t67 * t447)));
+    let t62_f = fma(0.5, t473, fma(0.5, t472, fma(-t164, t443, t61_f)));
+    let t63_f = fma(-0.5, t487, fma(-0.5, t479, fma(0.5, t478, t62_f)));
+    let t581 = t11 * fma(-0.5, t493, fma(0.5, t492, t63_f));
+    let t64_f = fma(t213, t370, fma(t210, t374, fma(t209, t373, t208 * t372)));
+    let t65_f = fma(0.5, t398, fma(0.5, t397, fma(-t212, t371, t64_f)));
+    let t66_f = fma(-0.5, t407, fma(0.5, t406, fma(0.5, t399, t65_f)));
+    let t67_f = fma(0.5, t424, fma(-0.5, t419, fma(0.5, t418, t66_f)));
+    let t582 = t12 * fma(-0.5, t425, t67_f);
+    let t68_f = fma(t211, t371, fma(t210, t376, fma(t209, t375, t208 * t373)));
+    let t69_f = fma(0.5, t401, fma(0.5, t400, fma(-t213, t369, t68_f)));
+    let t70_f = fma(-0.5, t409, fma(0.5, t408, fma(0.5, t402, t69_f)));
+    let t71_f = fma(0.5, t426, fma(-0.5, t421, fma(0.5, t420, t70_f)));
+    let t583 = t11 * fma(-0.5, t427, t71_f);
     let t584 = t12 * t356;
     let t585 = t11 * t357;
-    let t586 = t67 * (t12 * t509 + t11 * t510 + t109 * t507 - t108 * t508);
-    let t587 = t68 * (t12 * t510 + t11 * t512 + t107 * t508 - t109 * t506);
-    let t588 = t12
-        * (0.5 * t533 + 0.5 * t534 + 0.5 * t539 - 0.5 * t540 - 0.5 * t547 - 0.5 * t551
-            + 0.5 * t552);
-    let t589 = t11
-        * (0.5 * t535 + 0.5 * t536 + 0.5 * t541 - 0.5 * t542 + 0.5 * t548 - 0.5 * t553
-            + 0.5 * t554);
-    let t590 = t67 * (t12 * t446 + t11 * t447 + t155 * t444 - t154 * t445);
-    let t591 = t68 * (t12 * t447 + t11 * t449 + t153 * t445 - t155 * t443);
-    let t592 = t12
-        * (0.5 * t470 + 0.5 * t471 + 0.5 * t476 - 0.5 * t477 - 0.5 * t486 - 0.5 * t490
-            + 0.5 * t491);
-    let t593 = t11
-        * (0.5 * t472 + 0.5 * t473 + 0.5 * t478 - 0.5 * t479 + 0.5 * t487 - 0.5 * t492
-            + 0.5 * t493);
-    let t594 = t67 * (t31 * t372 + t34 * t373 + t37 * t374 + t201 * t370 - t200 * t371);
-    let t595 = t68 * (t31 * t373 + t34 * t375 + t37 * t376 + t199 * t371 - t201 * t369);
-    let t596 = t12
-        * (0.5 * t397 + 0.5 * t398 + 0.5 * t399 + 0.5 * t406 - 0.5 * t407 - 0.5 * t418
-            + 0.5 * t419 - 0.5 * t424 + 0.5 * t425);
-    let t597 = t11
-        * (0.5 * t400 + 0.5 * t401 + 0.5 * t402 + 0.5 * t408 - 0.5 * t409 - 0.5 * t420
-            + 0.5 * t421 - 0.5 * t426 + 0.5 * t427);
+    let t586 = t67 * fma(-t108, t508, fma(t109, t507, fma(t11, t510, t12 * t509)));
+    let t587 = t68 * fma(-t109, t506, fma(t107, t508, fma(t11, t512, t12 * t510)));
+    let t72_f = fma(-0.5, t540, fma(0.5, t539, fma(0.5, t534, 0.5 * t533)));
+    let t588 = t12 * fma(0.5, t552, fma(-0.5, t551, fma(-0.5, t547, t72_f)));
+    let t73_f = fma(-0.5, t542, fma(0.5, t541, fma(0.5, t536, 0.5 * t535)));
+    let t589 = t11 * fma(0.5, t554, fma(-0.5, t553, fma(0.5, t548, t73_f)));
+    let t590 = t67 * fma(-t154, t445, fma(t155, t444, fma(t11, t447, t12 * t446)));
+    let t591 = t68 * fma(-t155, t443, fma(t153, t445, fma(t11, t449, t12 * t447)));
+    let t74_f = fma(-0.5, t477, fma(0.5, t476, fma(0.5, t471, 0.5 * t470)));
+    let t592 = t12 * fma(0.5, t491, fma(-0.5, t490, fma(-0.5, t486, t74_f)));
+    let t75_f = fma(-0.5, t479, fma(0.5, t478, fma(0.5, t473, 0.5 * t472)));
+    let t593 = t11 * fma(0.5, t493, fma(-0.5, t492, fma(0.5, t487, t75_f)));
+    let t76_f = fma(t201, t370, fma(t37, t374, fma(t34, t373, t31 * t372)));
+    let t594 = t67 * fma(-t200, t371, t76_f);
+    let t77_f = fma(t199, t371, fma(t37, t376, fma(t34, t375, t31 * t373)));
+    let t595 = t68 * fma(-t201, t369, t77_f);
+    let t78_f = fma(0.5, t406, fma(0.5, t399, fma(0.5, t398, 0.5 * t397)));
+    let t79_f = fma(0.5, t419, fma(-0.5, t418, fma(-0.5, t407, t78_f)));
+    let t596 = t12 * fma(0.5, t425, fma(-0.5, t424, t79_f));
+    let t80_f = fma(0.5, t408, fma(0.5, t402, fma(0.5, t401, 0.5 * t400)));
+    let t81_f = fma(0.5, t421, fma(-0.5, t420, fma(-0.5, t409, t80_f)));
+    let t597 = t11 * fma(0.5, t427, fma(-0.5, t426, t81_f));
     let t598 = t67 * t311;
     let t599 = t68 * t312;
     let t600 = t12 * t362;
     let t601 = t11 * t363;
+    let t82_f = fma(t71, t562, fma(t69, t96 + t514, fma(t68, t567, t67 * t566)));
+    let t83_f = fma(0.5, t573, fma(0.5, t572, fma(-t70, t563, t82_f)));
+    let t84_f = fma(0.5, t576, fma(-0.5, t575, fma(0.5, t574, t83_f)));
+    let t85_f = fma(t117, t506, fma(t115, t514, fma(t68, t513, t67 * t511)));
+    let t86_f = fma(0.5, t538, fma(0.5, t537, fma(-t116, t507, t85_f)));
+    let t87_f = fma(0.5, t549, fma(-0.5, t544, fma(0.5, t543, t86_f)));
+    let t88_f = fma(t163, t443, fma(t161, t451, fma(t68, t450, t67 * t448)));
+    let t89_f = fma(0.5, t475, fma(0.5, t474, fma(-t162, t444, t88_f)));
+    let t90_f = fma(0.5, t488, fma(-0.5, t481, fma(0.5, t480, t89_f)));
+    let t91_f = fma(t212, t369, fma(t210, t377, fma(t209, t376, t208 * t374)));
+    let t92_f = fma(0.5, t404, fma(0.5, t403, fma(-t211, t370, t91_f)));
+    let t93_f = fma(-0.5, t411, fma(0.5, t410, fma(0.5, t405, t92_f)));
+    let t94_f = fma(0.5, t428, fma(-0.5, t423, fma(0.5, t422, t93_f)));
+    let t95_f = fma(
+        fma(-0.5, t495, fma(0.5, t494, fma(-0.5, t489, t90_f))),
+        v[3],
+        fma(
+            fma(-0.5, t556, fma(0.5, t555, fma(-0.5, t550, t87_f))),
+            v[2],
+            fma(
+                fma(-0.5, t579, fma(0.5, t578, fma(-0.5, t577, t84_f))),
+                v[1],
+                (0.5
+                    * fma(
+                        2.0 * p.m1,
+                        fma(t60, dq1 * t59, t59 * (-dq1 * t60)),
+                        fma(
+                            -2.0 * t75,
+                            t105,
+                            fma(2.0, t106, fma(-2.0, t100, 2.0 * t102)),
+                        )
+                            + (fma(
+                                -2.0 * t121,
+                                t151,
+                                fma(2.0, t152, fma(-2.0, t146, 2.0 * t148)),
+                            )
+                                + (fma(
+                                    -2.0 * t167,
+                                    t197,
+                                    fma(2.0, t198, fma(-2.0, t192, 2.0 * t194)),
+                                ) + t386)),
+                    )) * v[0],
+            ),
+        ),
+    );
+    let t96_f = fma(-0.5, t575, fma(0.5, t574, fma(0.5, t573, 0.5 * t572)));
+    let t97_f = fma(-0.5, t578, fma(0.5, t577, fma(-0.5, t576, t96_f)));
+    let t98_f = fma(
+        -0.5 * t11,
+        t570,
+        fma(
+            -0.5 * t62,
+            t568,
+            fma(
+                0.5 * t11,
+                t569,
+                0.5 * t12
+                    * (fma(-2.0 * t73, t103, fma(2.0, t106, fma(-2.0, t101, 2.0 * t100)))
+                        + t518),
+            ),
+        ),
+    );
+    let t99_f = fma(
+        0.5 * t12,
+        t570,
+        fma(
+            0.5 * t61,
+            t568,
+            fma(
+                0.5 * t11,
+                fma(-2.0 * t74, t104, fma(2.0, t106, fma(-2.0, t102, 2.0 * t101)))
+                    + t521,
+                0.5 * t12 * t569,
+            ),
+        ),
+    );
+    let t100_f = fma(
+        t70,
+        fma(t11, t564, t61 * t561),
+        fma(
+            t69,
+            fma(-t61, t563, fma(t62, t562, fma(t11, t567, t12 * t566))),
+            fma(
+                t68,
+                fma(t61, t564, fma(t11, t94 + t512, t12 * t565)),
+                t67 * fma(-t62, t564, fma(t11, t565, t12 * (t91 + t509))),
+            ),
+        ),
+    );
+    let t101_f = fma(
+        t12,
+        fma(-0.5 * t62, t571, t98_f),
+        fma(
+            t72,
+            fma(-t11, t562, t12 * t563),
+            fma(t71, fma(-t12, t564, t62 * t561), t100_f),
+        ),
+    );
+    let t102_f = fma(t118, t507, fma(t115, t511, fma(t68, t510, t67 * t509)));
+    let t103_f = fma(0.5, t534, fma(0.5, t533, fma(-t117, t508, t102_f)));
+    let t104_f = fma(0.5, t547, fma(-0.5, t540, fma(0.5, t539, t103_f)));
+    let t105_f = fma(t116, t508, fma(t115, t513, fma(t68, t512, t67 * t510)));
+    let t106_f = fma(0.5, t536, fma(0.5, t535, fma(-t118, t506, t105_f)));
+    let t107_f = fma(-0.5, t548, fma(-0.5, t542, fma(0.5, t541, t106_f)));
+    let t108_f = fma(0.5, t545, fma(t68, t508, fma(-t115, t507, t116 * t505)));
+    let t109_f = fma(-0.5, t546, fma(t115, t506, fma(-t67, t508, t117 * t505)));
+    let t110_f = fma(
+        fma(t62, t501, fma(t61, t500, t580 + t581)),
+        v[3],
+        fma(
+            fma(
+                t62,
+                fma(-0.5, t558, t109_f),
+                fma(
+                    t61,
+                    fma(0.5, t557, t108_f),
+                    fma(
+                        t11,
+                        fma(-0.5, t554, fma(0.5, t553, t107_f)),
+                        t12 * fma(-0.5, t552, fma(0.5, t551, t104_f)),
+                    ),
+                ),
+            ),
+            v[2],
+            fma(
+                fma(
+                    t62,
+                    fma(-0.5 * t12, t568, 0.5 * t12 * t571),
+                    fma(
+                        t61,
+                        fma(-0.5 * t11, t571, 0.5 * t11 * t568),
+                        fma(t11, fma(0.5 * t61, t571, t99_f), t101_f),
+                    ),
+                ),
+                v[1],
+                fma(0.5, t579, t97_f) * v[0],
+            ),
+        ),
+    );
+    let t111_f = fma(-0.5, t544, fma(0.5, t543, fma(0.5, t538, 0.5 * t537)));
+    let t112_f = fma(-0.5, t555, fma(0.5, t550, fma(-0.5, t549, t111_f)));
+    let t113_f = fma(t71, t531, fma(t70, t530, fma(t69, t529, t586 + t587)));
+    let t114_f = fma(
+        t117,
+        t531,
+        fma(t116, t530, fma(t115, t529, t586 + t587 + t588 + t589)),
+    );
+    let t115_f = fma(t108, t560, fma(t107, t559, fma(t118, t532, t114_f)));
+    let t116_f = fma(-0.5, t484, fma(t67, t444, fma(-t68, t443, t164 * t442)));
+    let t117_f = fma(
+        fma(
+            t109,
+            fma(-0.5, t499, fma(0.5, t498, fma(0.5, t485, t116_f))),
+            fma(t108, t501, fma(t107, t500, t580 + t581)),
+        ),
+        v[3],
+        fma(
+            fma(
+                t109,
+                fma(
+                    0.5 * t11,
+                    t526,
+                    fma(-0.5 * t12, t527, fma(-0.5 * t11, t515, 0.5 * t12 * t516)),
+                ),
+                t115_f,
+            ),
+            v[2],
+            fma(
+                fma(t62, t560, fma(t61, t559, fma(t72, t532, t113_f) + t588 + t589)),
+                v[1],
+                fma(0.5, t556, t112_f) * v[0],
+            ),
+        ),
+    );
+    let t118_f = fma(-0.5, t481, fma(0.5, t480, fma(0.5, t475, 0.5 * t474)));
+    let t119_f = fma(-0.5, t494, fma(0.5, t489, fma(-0.5, t488, t118_f)));
+    let t120_f = fma(t71, t468, fma(t70, t467, fma(t69, t466, t590 + t591)));
+    let t121_f = fma(
+        t117,
+        t468,
+        fma(t116, t467, fma(t115, t466, t590 + t591 + t592 + t593)),
+    );
+    let t122_f = fma(t108, t503, fma(t107, t502, fma(t118, t469, t121_f)));
+    let t123_f = fma(
+        t163,
+        t468,
+        fma(t162, t467, fma(t161, t466, t590 + t591 + t592 + t593)),
+    );
+    let t124_f = fma(t154, t503, fma(t153, t502, fma(t164, t469, t123_f)));
+    let t125_f = fma(
+        fma(t155, t504, t124_f),
+        v[3],
+        fma(
+            fma(t109, t504, t122_f),
+            v[2],
+            fma(
+                fma(t62, t503, fma(t61, t502, fma(t72, t469, t120_f) + t592 + t593)),
+                v[1],
+                fma(0.5, t495, t119_f) * v[0],
+            ),
+        ),
+    );
+    let t126_f = fma(0.5, t410, fma(0.5, t405, fma(0.5, t404, 0.5 * t403)));
+    let t127_f = fma(0.5, t423, fma(-0.5, t422, fma(-0.5, t411, t126_f)));
+    let t128_f = fma(t71, t395, fma(t70, t394, fma(t69, t393, t594 + t595)));
+    let t129_f = fma(
+        t117,
+        t395,
+        fma(t116, t394, fma(t115, t393, t594 + t595 + t596 + t597)),
+    );
+    let t130_f = fma(t108, t440, fma(t107, t439, fma(t118, t396, t129_f)));
+    let t131_f = fma(
+        t163,
+        t395,
+        fma(t162, t394, fma(t161, t393, t594 + t595 + t596 + t597)),
+    );
+    let t132_f = fma(t154, t440, fma(t153, t439, fma(t164, t396, t131_f)));
+    let t133_f = fma(t199, t359, fma(t37, t358, fma(t34, t357, t31 * t356)));
+    let t134_f = fma(
+        fma(t155, t441, t132_f),
+        v[3],
+        fma(
+            fma(t109, t441, t130_f),
+            v[2],
+            fma(
+                fma(t62, t440, fma(t61, t439, fma(t72, t396, t128_f) + t596 + t597)),
+                v[1],
+                fma(0.5, t429, fma(-0.5, t428, t127_f)) * v[0],
+            ),
+        ),
+    );
+    let t135_f = fma(t71, t315, fma(t70, t314, fma(t69, t313, t598 + t599)));
+    let t136_f = fma(
+        t117,
+        t315,
+        fma(t116, t314, fma(t115, t313, t598 + t599 + t600 + t601)),
+    );
+    let t137_f = fma(t108, t366, fma(t107, t365, fma(t118, t316, t136_f)));
+    let t138_f = fma(
+        t163,
+        t315,
+        fma(t162, t314, fma(t161, t313, t598 + t599 + t600 + t601)),
+    );
+    let t139_f = fma(t154, t366, fma(t153, t365, fma(t164, t316, t138_f)));
+    let t140_f = fma(t211, t314, fma(t210, t313, fma(t209, t312, t208 * t311)));
+    let t141_f = fma(t31, t362, fma(t213, t316, fma(t212, t315, t140_f)));
+    let t142_f = fma(t199, t365, fma(t37, t364, fma(t34, t363, t141_f)));
+    let t143_f = fma(
+        fma(t155, t367, t139_f),
+        v[3],
+        fma(
+            fma(t109, t367, t137_f),
+            v[2],
+            fma(
+                fma(t62, t366, fma(t61, t365, fma(t72, t316, t135_f) + t600 + t601)),
+                v[1],
+                t364 * v[0],
+            ),
+        ),
+    );
     [
-        (0.5
-            * (2.0 * p.m1 * (t59 * (-dq1 * t60) + t60 * (dq1 * t59))
-                + ((2.0 * t102 - 2.0 * t100 + 2.0 * t106 - 2.0 * t75 * t105)
-                    + ((2.0 * t148 - 2.0 * t146 + 2.0 * t152 - 2.0 * t121 * t151)
-                        + ((2.0 * t194 - 2.0 * t192 + 2.0 * t198 - 2.0 * t167 * t197)
-                            + t386))))) * v[0]
-            + (t67 * t566 + t68 * t567 + t69 * (t96 + t514) + t71 * t562 - t70 * t563
-                + 0.5 * t572 + 0.5 * t573 + 0.5 * t574 - 0.5 * t575 + 0.5 * t576
-                - 0.5 * t577 + 0.5 * t578 - 0.5 * t579) * v[1]
-            + (t67 * t511 + t68 * t513 + t115 * t514 + t117 * t506 - t116 * t507
-                + 0.5 * t537 + 0.5 * t538 + 0.5 * t543 - 0.5 * t544 + 0.5 * t549
-                - 0.5 * t550 + 0.5 * t555 - 0.5 * t556) * v[2]
-            + (t67 * t448 + t68 * t450 + t161 * t451 + t163 * t443 - t162 * t444
-                + 0.5 * t474 + 0.5 * t475 + 0.5 * t480 - 0.5 * t481 + 0.5 * t488
-                - 0.5 * t489 + 0.5 * t494 - 0.5 * t495) * v[3]
-            + (t208 * t374 + t209 * t376 + t210 * t377 + t212 * t369 - t211 * t370
-                + 0.5 * t403 + 0.5 * t404 + 0.5 * t405 + 0.5 * t410 - 0.5 * t411
-                + 0.5 * t422 - 0.5 * t423 + 0.5 * t428 - 0.5 * t429) * v[4]
-            + t358 * v[5],
-        (0.5 * t572 + 0.5 * t573 + 0.5 * t574 - 0.5 * t575 - 0.5 * t576 + 0.5 * t577
-            - 0.5 * t578 + 0.5 * t579) * v[0]
-            + (t67 * (t12 * (t91 + t509) + t11 * t565 - t62 * t564)
-                + t68 * (t12 * t565 + t11 * (t94 + t512) + t61 * t564)
-                + t69 * (t12 * t566 + t11 * t567 + t62 * t562 - t61 * t563)
-                + t70 * (t61 * t561 + t11 * t564) + t71 * (t62 * t561 - t12 * t564)
-                + t72 * (t12 * t563 - t11 * t562)
-                + t12
-                    * (0.5 * t12
-                        * ((2.0 * t100 - 2.0 * t101 + 2.0 * t106 - 2.0 * t73 * t103)
-                            + t518) + 0.5 * t11 * t569 - 0.5 * t62 * t568
-                        - 0.5 * t11 * t570 - 0.5 * t62 * t571)
-                + t11
-                    * (0.5 * t12 * t569
-                        + 0.5 * t11
-                            * ((2.0 * t101 - 2.0 * t102 + 2.0 * t106 - 2.0 * t74 * t104)
-                                + t521) + 0.5 * t61 * t568 + 0.5 * t12 * t570
-                        + 0.5 * t61 * t571) + t61 * (0.5 * t11 * t568 - 0.5 * t11 * t571)
-                + t62 * (0.5 * t12 * t571 - 0.5 * t12 * t568)) * v[1]
-            + (t12
-                * (t67 * t509 + t68 * t510 + t115 * t511 + t118 * t507 - t117 * t508
-                    + 0.5 * t533 + 0.5 * t534 + 0.5 * t539 - 0.5 * t540 + 0.5 * t547
-                    + 0.5 * t551 - 0.5 * t552)
-                + t11
-                    * (t67 * t510 + t68 * t512 + t115 * t513 + t116 * t508 - t118 * t506
-                        + 0.5 * t535 + 0.5 * t536 + 0.5 * t541 - 0.5 * t542 - 0.5 * t548
-                        + 0.5 * t553 - 0.5 * t554)
-                + t61
-                    * (t116 * t505 - t115 * t507 + t68 * t508 + 0.5 * t545 + 0.5 * t557)
-                + t62
-                    * (t117 * t505 - t67 * t508 + t115 * t506 - 0.5 * t546 - 0.5 * t558))
-                * v[2] + (t580 + t581 + t61 * t500 + t62 * t501) * v[3]
-            + (t582 + t583 + t61 * t436 + t62 * t437) * v[4]
-            + (t584 + t585 + t61 * t359 + t62 * t360) * v[5],
-        (0.5 * t537 + 0.5 * t538 + 0.5 * t543 - 0.5 * t544 - 0.5 * t549 + 0.5 * t550
-            - 0.5 * t555 + 0.5 * t556) * v[0]
-            + (t586 + t587 + t69 * t529 + t70 * t530 + t71 * t531 + t72 * t532 + t588
-                + t589 + t61 * t559 + t62 * t560) * v[1]
-            + (t586 + t587 + t588 + t589 + t115 * t529 + t116 * t530 + t117 * t531
-                + t118 * t532 + t107 * t559 + t108 * t560
-                + t109
-                    * (0.5 * t12 * t516 - 0.5 * t11 * t515 - 0.5 * t12 * t527
-                        + 0.5 * t11 * t526)) * v[2]
-            + (t580 + t581 + t107 * t500 + t108 * t501
-                + t109
-                    * (t164 * t442 - t68 * t443 + t67 * t444 - 0.5 * t484 + 0.5 * t485
-                        + 0.5 * t498 - 0.5 * t499)) * v[3]
-            + (t582 + t583 + t107 * t436 + t108 * t437 + t109 * t438) * v[4]
-            + (t584 + t585 + t107 * t359 + t108 * t360 + t109 * t361) * v[5],
-        (0.5 * t474 + 0.5 * t475 + 0.5 * t480 - 0.5 * t481 - 0.5 * t488 + 0.5 * t489
-            - 0.5 * t494 + 0.5 * t495) * v[0]
-            + (t590 + t591 + t69 * t466 + t70 * t467 + t71 * t468 + t72 * t469 + t592
-                + t593 + t61 * t502 + t62 * t503) * v[1]
-            + (t590 + t591 + t592 + t593 + t115 * t466 + t116 * t467 + t117 * t468
-                + t118 * t469 + t107 * t502 + t108 * t503 + t109 * t504) * v[2]
-            + (t590 + t591 + t592 + t593 + t161 * t466 + t162 * t467 + t163 * t468
-                + t164 * t469 + t153 * t502 + t154 * t503 + t155 * t504) * v[3]
-            + (t582 + t583 + t153 * t436 + t154 * t437 + t155 * t438) * v[4]
-            + (t584 + t585 + t153 * t359 + t154 * t360 + t155 * t361) * v[5],
-        (0.5 * t403 + 0.5 * t404 + 0.5 * t405 + 0.5 * t410 - 0.5 * t411 - 0.5 * t422
-            + 0.5 * t423 - 0.5 * t428 + 0.5 * t429) * v[0]
-            + (t594 + t595 + t69 * t393 + t70 * t394 + t71 * t395 + t72 * t396 + t596
-                + t597 + t61 * t439 + t62 * t440) * v[1]
-            + (t594 + t595 + t596 + t597 + t115 * t393 + t116 * t394 + t117 * t395
-                + t118 * t396 + t107 * t439 + t108 * t440 + t109 * t441) * v[2]
-            + (t594 + t595 + t596 + t597 + t161 * t393 + t162 * t394 + t163 * t395
-                + t164 * t396 + t153 * t439 + t154 * t440 + t155 * t441) * v[3]
-            + dq6
-                * (0.5 * t9 * (t10 * t57 + 2.0 * t9 * t58)
-                    + 0.5 * t10 * (t9 * t57 - 2.0 * t10 * t58)) * v[4]
-            + (t31 * t356 + t34 * t357 + t37 * t358 + t199 * t359 + t200 * t360
-                + t201 * t361) * v[5],
-        t364 * v[0]
-            + (t598 + t599 + t69 * t313 + t70 * t314 + t71 * t315 + t72 * t316 + t600
-                + t601 + t61 * t365 + t62 * t366) * v[1]
-            + (t598 + t599 + t600 + t601 + t115 * t313 + t116 * t314 + t117 * t315
-                + t118 * t316 + t107 * t365 + t108 * t366 + t109 * t367) * v[2]
-            + (t598 + t599 + t600 + t601 + t161 * t313 + t162 * t314 + t163 * t315
-                + t164 * t316 + t153 * t365 + t154 * t366 + t155 * t367) * v[3]
-            + (t208 * t311 + t209 * t312 + t210 * t313 + t211 * t314 + t212 * t315
-                + t213 * t316 + t31 * t362 + t34 * t363 + t37 * t364 + t199 * t365
-                + t200 * t366 + t201 * t367) * v[4],
+        fma(t358, v[5], fma(fma(-0.5, t429, t94_f), v[4], t95_f)),
+        fma(
+            fma(t62, t360, fma(t61, t359, t584 + t585)),
+            v[5],
+            fma(fma(t62, t437, fma(t61, t436, t582 + t583)), v[4], t110_f),
+        ),
+        fma(
+            fma(t109, t361, fma(t108, t360, fma(t107, t359, t584 + t585))),
+            v[5],
+            fma(
+                fma(t109, t438, fma(t108, t437, fma(t107, t436, t582 + t583))),
+                v[4],
+                t117_f,
+            ),
+        ),
+        fma(
+            fma(t155, t361, fma(t154, t360, fma(t153, t359, t584 + t585))),
+            v[5],
+            fma(
+                fma(t155, t438, fma(t154, t437, fma(t153, t436, t582 + t583))),
+                v[4],
+                t125_f,
+            ),
+        ),
+        fma(
+            fma(t201, t361, fma(t200, t360, t133_f)),
+            v[5],
+            fma(
+                dq6
+                    * fma(
+                        0.5 * t10,
+                        fma(-2.0 * t10, t58, t9 * t57),
+                        0.5 * t9 * fma(2.0 * t9, t58, t10 * t57),
+                    ),
+                v[4],
+                t134_f,
+            ),
+        ),
+        fma(fma(t201, t367, fma(t200, t366, t142_f)), v[4], t143_f),
     ]
 }
 /// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
@@ -2249,240 +2814,389 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
     let t18 = -t2;
     let t19 = t1;
     let t20 = p.o1z + p.o2z;
-    let t21 = t3 * t14 - t4 * t15;
-    let t22 = t4 * t14 + t3 * t15;
+    let t21 = fma(-t4, t15, t3 * t14);
+    let t22 = fma(t3, t15, t4 * t14);
     let t23 = p.o3x * t14;
-    let t24 = t3 * t16 - t4 * t17;
-    let t25 = t4 * t16 + t3 * t17;
+    let t24 = fma(-t4, t17, t3 * t16);
+    let t25 = fma(t3, t17, t4 * t16);
     let t26 = p.o3x * t16;
-    let t27 = t3 * t18 - t4 * t19;
-    let t28 = t4 * t18 + t3 * t19;
-    let t29 = t20 + p.o3x * t18;
-    let t30 = t5 * t21 - t6 * t22;
-    let t31 = t6 * t21 + t5 * t22;
-    let t32 = t23 + p.o4x * t21 + p.o4z * t22;
-    let t33 = t5 * t24 - t6 * t25;
-    let t34 = t6 * t24 + t5 * t25;
-    let t35 = t26 + p.o4x * t24 + p.o4z * t25;
-    let t36 = t5 * t27 - t6 * t28;
-    let t37 = t6 * t27 + t5 * t28;
-    let t38 = t29 + p.o4x * t27 + p.o4z * t28;
-    let t39 = t7 * t30 + t8 * t12;
-    let t40 = t7 * t12 - t8 * t30;
-    let t41 = t32 + p.o5x * t30;
-    let t42 = t7 * t33 + t8 * t11;
-    let t43 = t7 * t11 - t8 * t33;
-    let t44 = t35 + p.o5x * t33;
+    let t27 = fma(-t4, t19, t3 * t18);
+    let t28 = fma(t3, t19, t4 * t18);
+    let t29 = fma(p.o3x, t18, t20);
+    let t30 = fma(-t6, t22, t5 * t21);
+    let t31 = fma(t5, t22, t6 * t21);
+    let t32 = fma(p.o4z, t22, fma(p.o4x, t21, t23));
+    let t33 = fma(-t6, t25, t5 * t24);
+    let t34 = fma(t5, t25, t6 * t24);
+    let t35 = fma(p.o4z, t25, fma(p.o4x, t24, t26));
+    let t36 = fma(-t6, t28, t5 * t27);
+    let t37 = fma(t5, t28, t6 * t27);
+    let t38 = fma(p.o4z, t28, fma(p.o4x, t27, t29));
+    let t39 = fma(t8, t12, t7 * t30);
+    let t40 = fma(-t8, t30, t7 * t12);
+    let t41 = fma(p.o5x, t30, t32);
+    let t42 = fma(t8, t11, t7 * t33);
+    let t43 = fma(-t8, t33, t7 * t11);
+    let t44 = fma(p.o5x, t33, t35);
     let t45 = t7 * t36;
     let t46 = -t8 * t36;
-    let t47 = t38 + p.o5x * t36;
-    let t48 = t9 * t40 + t10 * t31;
-    let t49 = t9 * t31 - t10 * t40;
-    let t50 = t41 + p.o6x * t39;
-    let t51 = t9 * t43 + t10 * t34;
-    let t52 = t9 * t34 - t10 * t43;
-    let t53 = t44 + p.o6x * t42;
-    let t54 = t9 * t46 + t10 * t37;
-    let t55 = t9 * t37 - t10 * t46;
-    let t56 = t47 + p.o6x * t45;
-    let t57 = p.c1x * t11 + p.c1y * t12;
-    let t58 = p.c1x * t13 + p.c1y * t11;
+    let t47 = fma(p.o5x, t36, t38);
+    let t48 = fma(t10, t31, t9 * t40);
+    let t49 = fma(-t10, t40, t9 * t31);
+    let t50 = fma(p.o6x, t39, t41);
+    let t51 = fma(t10, t34, t9 * t43);
+    let t52 = fma(-t10, t43, t9 * t34);
+    let t53 = fma(p.o6x, t42, t44);
+    let t54 = fma(t10, t37, t9 * t46);
+    let t55 = fma(-t10, t46, t9 * t37);
+    let t56 = fma(p.o6x, t45, t47);
+    let t57 = fma(p.c1y, t12, p.c1x * t11);
+    let t58 = fma(p.c1y, t11, p.c1x * t13);
     let t59 = p.o1z + p.c1z;
     let t60 = -t11 * t20;
     let t61 = t12 * t20;
-    let t62 = p.c2x * t14 + p.c2y * t12 + p.c2z * t15;
-    let t63 = p.c2x * t16 + p.c2y * t11 + p.c2z * t17;
-    let t64 = t20 + p.c2x * t18 + p.c2z * t19;
-    let t65 = p.i2xx * t14 + p.i2xy * t12 + p.i2xz * t15;
-    let t66 = p.i2xy * t14 + p.i2yy * t12 + p.i2yz * t15;
-    let t67 = p.i2xz * t14 + p.i2yz * t12 + p.i2zz * t15;
-    let t68 = p.i2xx * t16 + p.i2xy * t11 + p.i2xz * t17;
-    let t69 = p.i2xz * t16 + p.i2yz * t11 + p.i2zz * t17;
+    let t62 = fma(p.c2z, t15, fma(p.c2y, t12, p.c2x * t14));
+    let t63 = fma(p.c2z, t17, fma(p.c2y, t11, p.c2x * t16));
+    let t64 = fma(p.c2z, t19, fma(p.c2x, t18, t20));
+    let t65 = fma(p.i2xz, t15, fma(p.i2xy, t12, p.i2xx * t14));
+    let t66 = fma(p.i2yz, t15, fma(p.i2yy, t12, p.i2xy * t14));
+    let t67 = fma(p.i2zz, t15, fma(p.i2yz, t12, p.i2xz * t14));
+    let t68 = fma(p.i2xz, t17, fma(p.i2xy, t11, p.i2xx * t16));
+    let t69 = fma(p.i2zz, t17, fma(p.i2yz, t11, p.i2xz * t16));
     let t70 = p.m2 * t62;
     let t71 = p.m2 * t63;
     let t72 = p.m2 * t64;
-    let t73 = p.m2 * (t62 * t62 + t63 * t63 + t64 * t64);
+    let t73 = p.m2 * fma(t64, t64, fma(t63, t63, t62 * t62));
     let t74 = -t11 * t29;
     let t75 = t12 * t29;
-    let t76 = t11 * t23 - t12 * t26;
-    let t77 = t23 + p.c3x * t21 + p.c3y * t12 + p.c3z * t22;
-    let t78 = t26 + p.c3x * t24 + p.c3y * t11 + p.c3z * t25;
-    let t79 = t29 + p.c3x * t27 + p.c3z * t28;
-    let t80 = p.i3xx * t21 + p.i3xy * t12 + p.i3xz * t22;
-    let t81 = p.i3xy * t21 + p.i3yy * t12 + p.i3yz * t22;
-    let t82 = p.i3xz * t21 + p.i3yz * t12 + p.i3zz * t22;
-    let t83 = p.i3xx * t24 + p.i3xy * t11 + p.i3xz * t25;
-    let t84 = p.i3xz * t24 + p.i3yz * t11 + p.i3zz * t25;
+    let t76 = fma(-t12, t26, t11 * t23);
+    let t77 = fma(p.c3z, t22, fma(p.c3y, t12, fma(p.c3x, t21, t23)));
+    let t78 = fma(p.c3z, t25, fma(p.c3y, t11, fma(p.c3x, t24, t26)));
+    let t79 = fma(p.c3z, t28, fma(p.c3x, t27, t29));
+    let t80 = fma(p.i3xz, t22, fma(p.i3xy, t12, p.i3xx * t21));
+    let t81 = fma(p.i3yz, t22, fma(p.i3yy, t12, p.i3xy * t21));
+    let t82 = fma(p.i3zz, t22, fma(p.i3yz, t12, p.i3xz * t21));
+    let t83 = fma(p.i3xz, t25, fma(p.i3xy, t11, p.i3xx * t24));
+    let t84 = fma(p.i3zz, t25, fma(p.i3yz, t11, p.i3xz * t24));
     let t85 = p.m3 * t77;
     let t86 = p.m3 * t78;
     let t87 = p.m3 * t79;
-    let t88 = p.m3 * (t77 * t77 + t78 * t78 + t79 * t79);
+    let t88 = p.m3 * fma(t79, t79, fma(t78, t78, t77 * t77));
     let t89 = -t11 * t38;
     let t90 = t12 * t38;
-    let t91 = t11 * t32 - t12 * t35;
-    let t92 = t32 + p.c4x * t30 + p.c4y * t12 + p.c4z * t31;
-    let t93 = t35 + p.c4x * t33 + p.c4y * t11 + p.c4z * t34;
-    let t94 = t38 + p.c4x * t36 + p.c4z * t37;
-    let t95 = p.i4xx * t30 + p.i4xy * t12 + p.i4xz * t31;
-    let t96 = p.i4xy * t30 + p.i4yy * t12 + p.i4yz * t31;
-    let t97 = p.i4xz * t30 + p.i4yz * t12 + p.i4zz * t31;
-    let t98 = p.i4xx * t33 + p.i4xy * t11 + p.i4xz * t34;
-    let t99 = p.i4xz * t33 + p.i4yz * t11 + p.i4zz * t34;
+    let t91 = fma(-t12, t35, t11 * t32);
+    let t92 = fma(p.c4z, t31, fma(p.c4y, t12, fma(p.c4x, t30, t32)));
+    let t93 = fma(p.c4z, t34, fma(p.c4y, t11, fma(p.c4x, t33, t35)));
+    let t94 = fma(p.c4z, t37, fma(p.c4x, t36, t38));
+    let t95 = fma(p.i4xz, t31, fma(p.i4xy, t12, p.i4xx * t30));
+    let t96 = fma(p.i4yz, t31, fma(p.i4yy, t12, p.i4xy * t30));
+    let t97 = fma(p.i4zz, t31, fma(p.i4yz, t12, p.i4xz * t30));
+    let t98 = fma(p.i4xz, t34, fma(p.i4xy, t11, p.i4xx * t33));
+    let t99 = fma(p.i4zz, t34, fma(p.i4yz, t11, p.i4xz * t33));
     let t100 = p.m4 * t92;
     let t101 = p.m4 * t93;
     let t102 = p.m4 * t94;
-    let t103 = p.m4 * (t92 * t92 + t93 * t93 + t94 * t94);
-    let t104 = t37 * t44 - t34 * t47;
-    let t105 = t31 * t47 - t37 * t41;
-    let t106 = t34 * t41 - t31 * t44;
-    let t107 = t41 + p.c5x * t39 + p.c5z * t31;
-    let t108 = t44 + p.c5x * t42 + p.c5z * t34;
-    let t109 = t47 + p.c5x * t45 + p.c5z * t37;
-    let t110 = p.i5xx * t39 + p.i5xy * t40 + p.i5xz * t31;
-    let t111 = p.i5xy * t39 + p.i5yy * t40 + p.i5yz * t31;
-    let t112 = p.i5xz * t39 + p.i5yz * t40 + p.i5zz * t31;
-    let t113 = p.i5xx * t42 + p.i5xy * t43 + p.i5xz * t34;
-    let t114 = p.i5xy * t42 + p.i5yy * t43 + p.i5yz * t34;
-    let t115 = p.i5xz * t42 + p.i5yz * t43 + p.i5zz * t34;
+    let t103 = p.m4 * fma(t94, t94, fma(t93, t93, t92 * t92));
+    let t104 = fma(-t34, t47, t37 * t44);
+    let t105 = fma(-t37, t41, t31 * t47);
+    let t106 = fma(-t31, t44, t34 * t41);
+    let t107 = fma(p.c5z, t31, fma(p.c5x, t39, t41));
+    let t108 = fma(p.c5z, t34, fma(p.c5x, t42, t44));
+    let t109 = fma(p.c5z, t37, fma(p.c5x, t45, t47));
+    let t110 = fma(p.i5xz, t31, fma(p.i5xy, t40, p.i5xx * t39));
+    let t111 = fma(p.i5yz, t31, fma(p.i5yy, t40, p.i5xy * t39));
+    let t112 = fma(p.i5zz, t31, fma(p.i5yz, t40, p.i5xz * t39));
+    let t113 = fma(p.i5xz, t34, fma(p.i5xy, t43, p.i5xx * t42));
+    let t114 = fma(p.i5yz, t34, fma(p.i5yy, t43, p.i5xy * t42));
+    let t115 = fma(p.i5zz, t34, fma(p.i5yz, t43, p.i5xz * t42));
     let t116 = p.m5 * t107;
     let t117 = p.m5 * t108;
     let t118 = p.m5 * t109;
-    let t119 = p.m5 * (t107 * t107 + t108 * t108 + t109 * t109);
-    let t120 = t45 * t53 - t42 * t56;
-    let t121 = t39 * t56 - t45 * t50;
-    let t122 = t42 * t50 - t39 * t53;
-    let t123 = t50 + p.c6x * t39 + p.c6y * t48 + p.c6z * t49;
-    let t124 = t53 + p.c6x * t42 + p.c6y * t51 + p.c6z * t52;
-    let t125 = t56 + p.c6x * t45 + p.c6y * t54 + p.c6z * t55;
-    let t126 = p.i6xx * t39 + p.i6xy * t48 + p.i6xz * t49;
-    let t127 = p.i6xy * t39 + p.i6yy * t48 + p.i6yz * t49;
-    let t128 = p.i6xz * t39 + p.i6yz * t48 + p.i6zz * t49;
-    let t129 = p.i6xx * t42 + p.i6xy * t51 + p.i6xz * t52;
-    let t130 = p.i6xy * t42 + p.i6yy * t51 + p.i6yz * t52;
-    let t131 = p.i6xz * t42 + p.i6yz * t51 + p.i6zz * t52;
+    let t119 = p.m5 * fma(t109, t109, fma(t108, t108, t107 * t107));
+    let t120 = fma(-t42, t56, t45 * t53);
+    let t121 = fma(-t45, t50, t39 * t56);
+    let t122 = fma(-t39, t53, t42 * t50);
+    let t123 = fma(p.c6z, t49, fma(p.c6y, t48, fma(p.c6x, t39, t50)));
+    let t124 = fma(p.c6z, t52, fma(p.c6y, t51, fma(p.c6x, t42, t53)));
+    let t125 = fma(p.c6z, t55, fma(p.c6y, t54, fma(p.c6x, t45, t56)));
+    let t126 = fma(p.i6xz, t49, fma(p.i6xy, t48, p.i6xx * t39));
+    let t127 = fma(p.i6yz, t49, fma(p.i6yy, t48, p.i6xy * t39));
+    let t128 = fma(p.i6zz, t49, fma(p.i6yz, t48, p.i6xz * t39));
+    let t129 = fma(p.i6xz, t52, fma(p.i6xy, t51, p.i6xx * t42));
+    let t130 = fma(p.i6yz, t52, fma(p.i6yy, t51, p.i6xy * t42));
+    let t131 = fma(p.i6zz, t52, fma(p.i6yz, t51, p.i6xz * t42));
     let t132 = p.m6 * t123;
     let t133 = p.m6 * t124;
     let t134 = p.m6 * t125;
-    let t135 = p.m6 * (t123 * t123 + t124 * t124 + t125 * t125);
-    let t136 = (t39 * t126 + t48 * t127 + t49 * t128) - t123 * t132 + t135;
-    let t137 = (t42 * t126 + t51 * t127 + t52 * t128) - t124 * t132;
-    let t138 = (t45 * t126 + t54 * t127 + t55 * t128) - t125 * t132;
-    let t139 = (t42 * t129 + t51 * t130 + t52 * t131) + t135 - t124 * t133;
-    let t140 = (t45 * t129 + t54 * t130 + t55 * t131) - t125 * t133;
-    let t141 = (t45 * (p.i6xx * t45 + p.i6xy * t54 + p.i6xz * t55)
-        + t54 * (p.i6xy * t45 + p.i6yy * t54 + p.i6yz * t55)
-        + t55 * (p.i6xz * t45 + p.i6yz * t54 + p.i6zz * t55)) + t135 - t125 * t134;
-    let t142 = t39 * t136 + t42 * t137 + t45 * t138 + t122 * t133 - t121 * t134;
-    let t143 = t39 * t137 + t42 * t139 + t45 * t140 + t120 * t134 - t122 * t132;
-    let t144 = t39 * t138 + t42 * t140 + t45 * t141 + t121 * t132 - t120 * t133;
-    let t145 = p.m6 * t120 - t45 * t133 + t42 * t134;
-    let t146 = p.m6 * t121 - t39 * t134 + t45 * t132;
-    let t147 = p.m6 * t122 - t42 * t132 + t39 * t133;
+    let t135 = p.m6 * fma(t125, t125, fma(t124, t124, t123 * t123));
+    let t136 = fma(-t123, t132, fma(t49, t128, fma(t48, t127, t39 * t126))) + t135;
+    let t137 = fma(-t124, t132, fma(t52, t128, fma(t51, t127, t42 * t126)));
+    let t138 = fma(-t125, t132, fma(t55, t128, fma(t54, t127, t45 * t126)));
+    let t139 = fma(-t124, t133, fma(t52, t131, fma(t51, t130, t42 * t129)) + t135);
+    let t140 = fma(-t125, t133, fma(t55, t131, fma(t54, t130, t45 * t129)));
+    let t141 = fma(
+        -t125,
+        t134,
+        fma(
+            t55,
+            fma(p.i6zz, t55, fma(p.i6yz, t54, p.i6xz * t45)),
+            fma(
+                t54,
+                fma(p.i6yz, t55, fma(p.i6yy, t54, p.i6xy * t45)),
+                t45 * fma(p.i6xz, t55, fma(p.i6xy, t54, p.i6xx * t45)),
+            ),
+        ) + t135,
+    );
+    let t0_f = fma(t122, t133, fma(t45, t138, fma(t42, t137, t39 * t136)));
+    let t142 = fma(-t121, t134, t0_f);
+    let t1_f = fma(t120, t134, fma(t45, t140, fma(t42, t139, t39 * t137)));
+    let t143 = fma(-t122, t132, t1_f);
+    let t2_f = fma(t121, t132, fma(t45, t141, fma(t42, t140, t39 * t138)));
+    let t144 = fma(-t120, t133, t2_f);
+    let t145 = fma(t42, t134, fma(-t45, t133, p.m6 * t120));
+    let t146 = fma(t45, t132, fma(-t39, t134, p.m6 * t121));
+    let t147 = fma(t39, t133, fma(-t42, t132, p.m6 * t122));
     let t148 = p.m5 + p.m6;
     let t149 = t116 + t132;
     let t150 = t117 + t133;
     let t151 = t118 + t134;
-    let t152 = ((t39 * t110 + t40 * t111 + t31 * t112) - t107 * t116 + t119) + t136;
-    let t153 = ((t42 * t110 + t43 * t111 + t34 * t112) - t108 * t116) + t137;
-    let t154 = ((t45 * t110 + t46 * t111 + t37 * t112) - t109 * t116) + t138;
-    let t155 = ((t42 * t113 + t43 * t114 + t34 * t115) + t119 - t108 * t117) + t139;
-    let t156 = ((t45 * t113 + t46 * t114 + t37 * t115) - t109 * t117) + t140;
-    let t157 = ((t45 * (p.i5xx * t45 + p.i5xy * t46 + p.i5xz * t37)
-        + t46 * (p.i5xy * t45 + p.i5yy * t46 + p.i5yz * t37)
-        + t37 * (p.i5xz * t45 + p.i5yz * t46 + p.i5zz * t37)) + t119 - t109 * t118)
-        + t141;
-    let t158 = t31 * t152 + t34 * t153 + t37 * t154 + t106 * t150 - t105 * t151;
-    let t159 = t31 * t153 + t34 * t155 + t37 * t156 + t104 * t151 - t106 * t149;
-    let t160 = t31 * t154 + t34 * t156 + t37 * t157 + t105 * t149 - t104 * t150;
-    let t161 = t104 * t148 - t37 * t150 + t34 * t151;
-    let t162 = t105 * t148 - t31 * t151 + t37 * t149;
-    let t163 = t106 * t148 - t34 * t149 + t31 * t150;
+    let t152 = fma(-t107, t116, fma(t31, t112, fma(t40, t111, t39 * t110))) + t119
+        + t136;
+    let t153 = fma(-t108, t116, fma(t34, t112, fma(t43, t111, t42 * t110))) + t137;
+    let t154 = fma(-t109, t116, fma(t37, t112, fma(t46, t111, t45 * t110))) + t138;
+    let t155 = fma(-t108, t117, fma(t34, t115, fma(t43, t114, t42 * t113)) + t119)
+        + t139;
+    let t156 = fma(-t109, t117, fma(t37, t115, fma(t46, t114, t45 * t113))) + t140;
+    let t157 = fma(
+        -t109,
+        t118,
+        fma(
+            t37,
+            fma(p.i5zz, t37, fma(p.i5yz, t46, p.i5xz * t45)),
+            fma(
+                t46,
+                fma(p.i5yz, t37, fma(p.i5yy, t46, p.i5xy * t45)),
+                t45 * fma(p.i5xz, t37, fma(p.i5xy, t46, p.i5xx * t45)),
+            ),
+        ) + t119,
+    ) + t141;
+    let t3_f = fma(t106, t150, fma(t37, t154, fma(t34, t153, t31 * t152)));
+    let t158 = fma(-t105, t151, t3_f);
+    let t4_f = fma(t104, t151, fma(t37, t156, fma(t34, t155, t31 * t153)));
+    let t159 = fma(-t106, t149, t4_f);
+    let t5_f = fma(t105, t149, fma(t37, t157, fma(t34, t156, t31 * t154)));
+    let t160 = fma(-t104, t150, t5_f);
+    let t161 = fma(t34, t151, fma(-t37, t150, t104 * t148));
+    let t162 = fma(t37, t149, fma(-t31, t151, t105 * t148));
+    let t163 = fma(t31, t150, fma(-t34, t149, t106 * t148));
     let t164 = p.m4 + t148;
     let t165 = t100 + t149;
     let t166 = t101 + t150;
     let t167 = t102 + t151;
-    let t168 = ((t30 * t95 + t12 * t96 + t31 * t97) - t92 * t100 + t103) + t152;
-    let t169 = ((t33 * t95 + t11 * t96 + t34 * t97) - t93 * t100) + t153;
-    let t170 = ((t36 * t95 + t37 * t97) - t94 * t100) + t154;
-    let t171 = ((t33 * t98 + t11 * (p.i4xy * t33 + p.i4yy * t11 + p.i4yz * t34)
-        + t34 * t99) + t103 - t93 * t101) + t155;
-    let t172 = ((t36 * t98 + t37 * t99) - t94 * t101) + t156;
-    let t173 = t12 * t170 + t11 * t172 + t90 * t165 - t89 * t166;
-    let t174 = t89 * t164 + t11 * t167;
-    let t175 = t90 * t164 - t12 * t167;
-    let t176 = t91 * t164 - t11 * t165 + t12 * t166;
+    let t168 = fma(-t92, t100, fma(t31, t97, fma(t12, t96, t30 * t95))) + t103 + t152;
+    let t169 = fma(-t93, t100, fma(t34, t97, fma(t11, t96, t33 * t95))) + t153;
+    let t170 = fma(-t94, t100, fma(t37, t97, t36 * t95)) + t154;
+    let t171 = fma(
+        -t93,
+        t101,
+        fma(
+            t34,
+            t99,
+            fma(t11, fma(p.i4yz, t34, fma(p.i4yy, t11, p.i4xy * t33)), t33 * t98),
+        ) + t103,
+    ) + t155;
+    let t172 = fma(-t94, t101, fma(t37, t99, t36 * t98)) + t156;
+    let t173 = fma(-t89, t166, fma(t90, t165, fma(t11, t172, t12 * t170)));
+    let t174 = fma(t11, t167, t89 * t164);
+    let t175 = fma(-t12, t167, t90 * t164);
+    let t176 = fma(t12, t166, fma(-t11, t165, t91 * t164));
     let t177 = p.m3 + t164;
     let t178 = t85 + t165;
     let t179 = t86 + t166;
     let t180 = t87 + t167;
-    let t181 = ((t21 * t80 + t12 * t81 + t22 * t82) - t77 * t85 + t88) + t168;
-    let t182 = ((t24 * t80 + t11 * t81 + t25 * t82) - t78 * t85) + t169;
-    let t183 = ((t27 * t80 + t28 * t82) - t79 * t85) + t170;
-    let t184 = ((t24 * t83 + t11 * (p.i3xy * t24 + p.i3yy * t11 + p.i3yz * t25)
-        + t25 * t84) + t88 - t78 * t86) + t171;
-    let t185 = ((t27 * t83 + t28 * t84) - t79 * t86) + t172;
-    let t186 = t12 * t183 + t11 * t185 + t75 * t178 - t74 * t179;
-    let t187 = t74 * t177 + t11 * t180;
-    let t188 = t75 * t177 - t12 * t180;
+    let t181 = fma(-t77, t85, fma(t22, t82, fma(t12, t81, t21 * t80))) + t88 + t168;
+    let t182 = fma(-t78, t85, fma(t25, t82, fma(t11, t81, t24 * t80))) + t169;
+    let t183 = fma(-t79, t85, fma(t28, t82, t27 * t80)) + t170;
+    let t184 = fma(
+        -t78,
+        t86,
+        fma(
+            t25,
+            t84,
+            fma(t11, fma(p.i3yz, t25, fma(p.i3yy, t11, p.i3xy * t24)), t24 * t83),
+        ) + t88,
+    ) + t171;
+    let t185 = fma(-t79, t86, fma(t28, t84, t27 * t83)) + t172;
+    let t186 = fma(-t74, t179, fma(t75, t178, fma(t11, t185, t12 * t183)));
+    let t187 = fma(t11, t180, t74 * t177);
+    let t188 = fma(-t12, t180, t75 * t177);
     let t189 = p.m2 + t177;
     let t190 = t72 + t180;
-    let t191 = ((t16 * t65 + t11 * t66 + t17 * t67) - t63 * t70) + t182;
-    let t192 = t12 * (((t18 * t65 + t19 * t67) - t64 * t70) + t183)
-        + t11 * (((t18 * t68 + t19 * t69) - t64 * t71) + t185) + t61 * (t70 + t178)
-        - t60 * (t71 + t179);
-    let t193 = t12 * (t12 * t181 + t11 * t182 + t76 * t179 - t75 * t180);
-    let t194 = t11 * (t12 * t182 + t11 * t184 + t74 * t180 - t76 * t178);
-    let t195 = t193 + t194 + t60 * t187 + t61 * t188;
-    let t196 = t12 * (t12 * t168 + t11 * t169 + t91 * t166 - t90 * t167);
-    let t197 = t11 * (t12 * t169 + t11 * t171 + t89 * t167 - t91 * t165);
-    let t198 = t196 + t197 + t60 * t174 + t61 * t175;
+    let t191 = fma(-t63, t70, fma(t17, t67, fma(t11, t66, t16 * t65))) + t182;
+    let t192 = fma(
+        -t60,
+        t71 + t179,
+        fma(
+            t61,
+            t70 + t178,
+            fma(
+                t11,
+                fma(-t64, t71, fma(t19, t69, t18 * t68)) + t185,
+                t12 * (fma(-t64, t70, fma(t19, t67, t18 * t65)) + t183),
+            ),
+        ),
+    );
+    let t193 = t12 * fma(-t75, t180, fma(t76, t179, fma(t11, t182, t12 * t181)));
+    let t194 = t11 * fma(-t76, t178, fma(t74, t180, fma(t11, t184, t12 * t182)));
+    let t195 = fma(t61, t188, fma(t60, t187, t193 + t194));
+    let t196 = t12 * fma(-t90, t167, fma(t91, t166, fma(t11, t169, t12 * t168)));
+    let t197 = t11 * fma(-t91, t165, fma(t89, t167, fma(t11, t171, t12 * t169)));
+    let t198 = fma(t61, t175, fma(t60, t174, t196 + t197));
     let t199 = t12 * t158;
     let t200 = t11 * t159;
-    let t201 = t199 + t200 + t60 * t161 + t61 * t162;
+    let t201 = fma(t61, t162, fma(t60, t161, t199 + t200));
     let t202 = t12 * t142;
     let t203 = t11 * t143;
-    let t204 = t202 + t203 + t60 * t145 + t61 * t146;
-    let t205 = t196 + t197 + t74 * t174 + t75 * t175 + t76 * t176;
-    let t206 = t199 + t200 + t74 * t161 + t75 * t162 + t76 * t163;
-    let t207 = t202 + t203 + t74 * t145 + t75 * t146 + t76 * t147;
-    let t208 = t199 + t200 + t89 * t161 + t90 * t162 + t91 * t163;
-    let t209 = t202 + t203 + t89 * t145 + t90 * t146 + t91 * t147;
-    let t210 = t31 * t142 + t34 * t143 + t37 * t144 + t104 * t145 + t105 * t146
-        + t106 * t147;
+    let t204 = fma(t61, t146, fma(t60, t145, t202 + t203));
+    let t205 = fma(t76, t176, fma(t75, t175, fma(t74, t174, t196 + t197)));
+    let t206 = fma(t76, t163, fma(t75, t162, fma(t74, t161, t199 + t200)));
+    let t207 = fma(t76, t147, fma(t75, t146, fma(t74, t145, t202 + t203)));
+    let t208 = fma(t91, t163, fma(t90, t162, fma(t89, t161, t199 + t200)));
+    let t209 = fma(t91, t147, fma(t90, t146, fma(t89, t145, t202 + t203)));
+    let t6_f = fma(t104, t145, fma(t37, t144, fma(t34, t143, t31 * t142)));
+    let t210 = fma(t106, t147, fma(t105, t146, t6_f));
+    let t7_f = fma(
+        t173,
+        v[3],
+        fma(
+            t186,
+            v[2],
+            fma(
+                t192,
+                v[1],
+                (fma(
+                    -t59,
+                    p.m1 * t59,
+                    fma(p.m1, fma(t59, t59, fma(t58, t58, t57 * t57)), p.i1zz),
+                )
+                    + (fma(
+                        -t64,
+                        t72,
+                        fma(
+                            t19,
+                            fma(p.i2zz, t19, p.i2xz * t18),
+                            t18 * fma(p.i2xz, t19, p.i2xx * t18),
+                        ) + t73,
+                    )
+                        + (fma(
+                            -t79,
+                            t87,
+                            fma(
+                                t28,
+                                fma(p.i3zz, t28, p.i3xz * t27),
+                                t27 * fma(p.i3xz, t28, p.i3xx * t27),
+                            ) + t88,
+                        )
+                            + (fma(
+                                -t94,
+                                t102,
+                                fma(
+                                    t37,
+                                    fma(p.i4zz, t37, p.i4xz * t36),
+                                    t36 * fma(p.i4xz, t37, p.i4xx * t36),
+                                ) + t103,
+                            ) + t157)))) * v[0],
+            ),
+        ),
+    );
+    let t8_f = fma(
+        t198,
+        v[3],
+        fma(
+            t195,
+            v[2],
+            fma(
+                fma(
+                    t61,
+                    fma(-t12, t190, t61 * t189),
+                    fma(
+                        t60,
+                        fma(t11, t190, t60 * t189),
+                        fma(
+                            t11,
+                            fma(
+                                t60,
+                                t190,
+                                fma(
+                                    t11,
+                                    fma(
+                                        -t63,
+                                        t71,
+                                        fma(
+                                            t17,
+                                            t69,
+                                            fma(
+                                                t11,
+                                                fma(p.i2yz, t17, fma(p.i2yy, t11, p.i2xy * t16)),
+                                                t16 * t68,
+                                            ),
+                                        ) + t73,
+                                    ) + t184,
+                                    t12 * t191,
+                                ),
+                            ),
+                            t12
+                                * fma(
+                                    -t61,
+                                    t190,
+                                    fma(
+                                        t11,
+                                        t191,
+                                        t12
+                                            * (fma(-t62, t70, fma(t15, t67, fma(t12, t66, t14 * t65)))
+                                                + t73 + t181),
+                                    ),
+                                ),
+                        ),
+                    ),
+                ),
+                v[1],
+                t192 * v[0],
+            ),
+        ),
+    );
+    let t9_f = fma(
+        t205,
+        v[3],
+        fma(
+            fma(
+                t76,
+                fma(t12, t179, fma(-t11, t178, t76 * t177)),
+                fma(t75, t188, fma(t74, t187, t193 + t194)),
+            ),
+            v[2],
+            fma(t195, v[1], t186 * v[0]),
+        ),
+    );
+    let t10_f = fma(
+        fma(t91, t176, fma(t90, t175, fma(t89, t174, t196 + t197))),
+        v[3],
+        fma(t205, v[2], fma(t198, v[1], t173 * v[0])),
+    );
+    let t11_f = fma(t104, t161, fma(t37, t160, fma(t34, t159, t31 * t158)));
+    let t12_f = fma(t208, v[3], fma(t206, v[2], fma(t201, v[1], t160 * v[0])));
+    let t13_f = fma(t209, v[3], fma(t207, v[2], fma(t204, v[1], t144 * v[0])));
     [
-        ((p.i1zz + p.m1 * (t57 * t57 + t58 * t58 + t59 * t59) - t59 * (p.m1 * t59))
-            + (((t18 * (p.i2xx * t18 + p.i2xz * t19)
-                + t19 * (p.i2xz * t18 + p.i2zz * t19)) + t73 - t64 * t72)
-                + (((t27 * (p.i3xx * t27 + p.i3xz * t28)
-                    + t28 * (p.i3xz * t27 + p.i3zz * t28)) + t88 - t79 * t87)
-                    + (((t36 * (p.i4xx * t36 + p.i4xz * t37)
-                        + t37 * (p.i4xz * t36 + p.i4zz * t37)) + t103 - t94 * t102)
-                        + t157)))) * v[0] + t192 * v[1] + t186 * v[2] + t173 * v[3]
-            + t160 * v[4] + t144 * v[5],
-        t192 * v[0]
-            + (t12
-                * (t12 * (((t14 * t65 + t12 * t66 + t15 * t67) - t62 * t70 + t73) + t181)
-                    + t11 * t191 - t61 * t190)
-                + t11
-                    * (t12 * t191
-                        + t11
-                            * (((t16 * t68
-                                + t11 * (p.i2xy * t16 + p.i2yy * t11 + p.i2yz * t17)
-                                + t17 * t69) + t73 - t63 * t71) + t184) + t60 * t190)
-                + t60 * (t60 * t189 + t11 * t190) + t61 * (t61 * t189 - t12 * t190))
-                * v[1] + t195 * v[2] + t198 * v[3] + t201 * v[4] + t204 * v[5],
-        t186 * v[0] + t195 * v[1]
-            + (t193 + t194 + t74 * t187 + t75 * t188
-                + t76 * (t76 * t177 - t11 * t178 + t12 * t179)) * v[2] + t205 * v[3]
-            + t206 * v[4] + t207 * v[5],
-        t173 * v[0] + t198 * v[1] + t205 * v[2]
-            + (t196 + t197 + t89 * t174 + t90 * t175 + t91 * t176) * v[3] + t208 * v[4]
-            + t209 * v[5],
-        t160 * v[0] + t201 * v[1] + t206 * v[2] + t208 * v[3]
-            + (t31 * t158 + t34 * t159 + t37 * t160 + t104 * t161 + t105 * t162
-                + t106 * t163) * v[4] + t210 * v[5],
-        t144 * v[0] + t204 * v[1] + t207 * v[2] + t209 * v[3] + t210 * v[4]
-            + (p.i6xx + p.m6 * (p.c6z * p.c6z + p.c6y * p.c6y)) * v[5],
+        fma(t144, v[5], fma(t160, v[4], t7_f)),
+        fma(t204, v[5], fma(t201, v[4], t8_f)),
+        fma(t207, v[5], fma(t206, v[4], t9_f)),
+        fma(t209, v[5], fma(t208, v[4], t10_f)),
+        fma(t210, v[5], fma(fma(t106, t163, fma(t105, t162, t11_f)), v[4], t12_f)),
+        fma(
+            fma(p.m6, fma(p.c6y, p.c6y, p.c6z * p.c6z), p.i6xx),
+            v[5],
+            fma(t210, v[4], t13_f),
+        ),
     ]
 }
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
@@ -2525,46 +3239,46 @@ pub fn state_matrices(
     let t20 = -t2;
     let t21 = t1;
     let t22 = p.o1z + p.o2z;
-    let t23 = t3 * t16 - t4 * t17;
-    let t24 = t4 * t16 + t3 * t17;
+    let t23 = fma(-t4, t17, t3 * t16);
+    let t24 = fma(t3, t17, t4 * t16);
     let t25 = p.o3x * t16;
-    let t26 = t3 * t18 - t4 * t19;
-    let t27 = t4 * t18 + t3 * t19;
+    let t26 = fma(-t4, t19, t3 * t18);
+    let t27 = fma(t3, t19, t4 * t18);
     let t28 = p.o3x * t18;
-    let t29 = t3 * t20 - t4 * t21;
-    let t30 = t4 * t20 + t3 * t21;
-    let t31 = t22 + p.o3x * t20;
-    let t32 = t5 * t23 - t6 * t24;
-    let t33 = t6 * t23 + t5 * t24;
-    let t34 = t25 + p.o4x * t23 + p.o4z * t24;
-    let t35 = t5 * t26 - t6 * t27;
-    let t36 = t6 * t26 + t5 * t27;
-    let t37 = t28 + p.o4x * t26 + p.o4z * t27;
-    let t38 = t5 * t29 - t6 * t30;
-    let t39 = t6 * t29 + t5 * t30;
-    let t40 = t31 + p.o4x * t29 + p.o4z * t30;
-    let t41 = t7 * t32 + t8 * t14;
-    let t42 = t7 * t14 - t8 * t32;
-    let t43 = t34 + p.o5x * t32;
-    let t44 = t7 * t35 + t8 * t13;
-    let t45 = t7 * t13 - t8 * t35;
-    let t46 = t37 + p.o5x * t35;
+    let t29 = fma(-t4, t21, t3 * t20);
+    let t30 = fma(t3, t21, t4 * t20);
+    let t31 = fma(p.o3x, t20, t22);
+    let t32 = fma(-t6, t24, t5 * t23);
+    let t33 = fma(t5, t24, t6 * t23);
+    let t34 = fma(p.o4z, t24, fma(p.o4x, t23, t25));
+    let t35 = fma(-t6, t27, t5 * t26);
+    let t36 = fma(t5, t27, t6 * t26);
+    let t37 = fma(p.o4z, t27, fma(p.o4x, t26, t28));
+    let t38 = fma(-t6, t30, t5 * t29);
+    let t39 = fma(t5, t30, t6 * t29);
+    let t40 = fma(p.o4z, t30, fma(p.o4x, t29, t31));
+    let t41 = fma(t8, t14, t7 * t32);
+    let t42 = fma(-t8, t32, t7 * t14);
+    let t43 = fma(p.o5x, t32, t34);
+    let t44 = fma(t8, t13, t7 * t35);
+    let t45 = fma(-t8, t35, t7 * t13);
+    let t46 = fma(p.o5x, t35, t37);
     let t47 = t7 * t38;
     let t48 = -t8 * t38;
-    let t49 = t40 + p.o5x * t38;
-    let t50 = t9 * t42 + t10 * t33;
-    let t51 = t9 * t33 - t10 * t42;
-    let t52 = t43 + p.o6x * t41;
-    let t53 = t9 * t45 + t10 * t36;
-    let t54 = t9 * t36 - t10 * t45;
-    let t55 = t46 + p.o6x * t44;
-    let t56 = t9 * t48 + t10 * t39;
-    let t57 = t9 * t39 - t10 * t48;
-    let t58 = t49 + p.o6x * t47;
-    let t59 = p.i6yy - p.i6zz + p.m6 * (t11 - t12);
-    let t60 = p.i6yz - p.m6 * p.c6y * p.c6z;
-    let t61 = p.c1x * t13 + p.c1y * t14;
-    let t62 = p.c1x * t15 + p.c1y * t13;
+    let t49 = fma(p.o5x, t38, t40);
+    let t50 = fma(t10, t33, t9 * t42);
+    let t51 = fma(-t10, t42, t9 * t33);
+    let t52 = fma(p.o6x, t41, t43);
+    let t53 = fma(t10, t36, t9 * t45);
+    let t54 = fma(-t10, t45, t9 * t36);
+    let t55 = fma(p.o6x, t44, t46);
+    let t56 = fma(t10, t39, t9 * t48);
+    let t57 = fma(-t10, t48, t9 * t39);
+    let t58 = fma(p.o6x, t47, t49);
+    let t59 = fma(p.m6, t11 - t12, p.i6yy - p.i6zz);
+    let t60 = fma(-p.m6 * p.c6y, p.c6z, p.i6yz);
+    let t61 = fma(p.c1y, t14, p.c1x * t13);
+    let t62 = fma(p.c1y, t13, p.c1x * t15);
     let t63 = p.o1z + p.c1z;
     let t64 = -t13 * t22;
     let t65 = t14 * t22;
@@ -2574,263 +3288,303 @@ pub fn state_matrices(
     let t69 = dq2 * t65;
     let t70 = -dq1 * t13;
     let t71 = dq1 * t14;
-    let t72 = t13 * t66 - t14 * t67;
+    let t72 = fma(-t14, t67, t13 * t66);
     let t73 = -dq1 * t65;
     let t74 = dq1 * t64;
-    let t75 = t65 * t66 - t64 * t67 + t13 * t68 - t14 * t69;
-    let t76 = p.c2x * t16 + p.c2y * t14 + p.c2z * t17;
-    let t77 = p.c2x * t18 + p.c2y * t13 + p.c2z * t19;
-    let t78 = t22 + p.c2x * t20 + p.c2z * t21;
-    let t79 = p.i2xx * t16 + p.i2xy * t14 + p.i2xz * t17;
-    let t80 = p.i2xy * t16 + p.i2yy * t14 + p.i2yz * t17;
-    let t81 = p.i2xz * t16 + p.i2yz * t14 + p.i2zz * t17;
-    let t82 = p.i2xx * t18 + p.i2xy * t13 + p.i2xz * t19;
-    let t83 = p.i2xz * t18 + p.i2yz * t13 + p.i2zz * t19;
-    let t84 = t16 * t79 + t14 * t80 + t17 * t81;
-    let t85 = t18 * t79 + t13 * t80 + t19 * t81;
-    let t86 = t20 * t79 + t21 * t81;
-    let t87 = t18 * t82 + t13 * (p.i2xy * t18 + p.i2yy * t13 + p.i2yz * t19) + t19 * t83;
-    let t88 = t20 * t82 + t21 * t83;
-    let t89 = t20 * (p.i2xx * t20 + p.i2xz * t21) + t21 * (p.i2xz * t20 + p.i2zz * t21);
+    let t75 = fma(-t14, t69, fma(t13, t68, fma(-t64, t67, t65 * t66)));
+    let t76 = fma(p.c2z, t17, fma(p.c2y, t14, p.c2x * t16));
+    let t77 = fma(p.c2z, t19, fma(p.c2y, t13, p.c2x * t18));
+    let t78 = fma(p.c2z, t21, fma(p.c2x, t20, t22));
+    let t79 = fma(p.i2xz, t17, fma(p.i2xy, t14, p.i2xx * t16));
+    let t80 = fma(p.i2yz, t17, fma(p.i2yy, t14, p.i2xy * t16));
+    let t81 = fma(p.i2zz, t17, fma(p.i2yz, t14, p.i2xz * t16));
+    let t82 = fma(p.i2xz, t19, fma(p.i2xy, t13, p.i2xx * t18));
+    let t83 = fma(p.i2zz, t19, fma(p.i2yz, t13, p.i2xz * t18));
+    let t84 = fma(t17, t81, fma(t14, t80, t16 * t79));
+    let t85 = fma(t19, t81, fma(t13, t80, t18 * t79));
+    let t86 = fma(t21, t81, t20 * t79);
+    let t87 = fma(
+        t19,
+        t83,
+        fma(t13, fma(p.i2yz, t19, fma(p.i2yy, t13, p.i2xy * t18)), t18 * t82),
+    );
+    let t88 = fma(t21, t83, t20 * t82);
+    let t89 = fma(
+        t21,
+        fma(p.i2zz, t21, p.i2xz * t20),
+        t20 * fma(p.i2xz, t21, p.i2xx * t20),
+    );
     let t90 = p.m2 * t76;
     let t91 = p.m2 * t77;
     let t92 = p.m2 * t78;
-    let t93 = p.m2 * (t76 * t76 + t77 * t77 + t78 * t78);
-    let t94 = t84 - t76 * t90 + t93;
-    let t95 = t85 - t77 * t90;
-    let t96 = t86 - t78 * t90;
-    let t97 = t87 + t93 - t77 * t91;
-    let t98 = t88 - t78 * t91;
-    let t99 = t89 + t93 - t78 * t92;
-    let t100 = t68 + t67 * t78 - dq1 * t77;
-    let t101 = t69 + dq1 * t76 - t66 * t78;
-    let t102 = t66 * t77 - t67 * t76;
+    let t93 = p.m2 * fma(t78, t78, fma(t77, t77, t76 * t76));
+    let t94 = fma(-t76, t90, t84) + t93;
+    let t95 = fma(-t77, t90, t85);
+    let t96 = fma(-t78, t90, t86);
+    let t97 = fma(-t77, t91, t87 + t93);
+    let t98 = fma(-t78, t91, t88);
+    let t99 = fma(-t78, t92, t89 + t93);
+    let t100 = fma(-dq1, t77, fma(t67, t78, t68));
+    let t101 = fma(-t66, t78, fma(dq1, t76, t69));
+    let t102 = fma(-t67, t76, t66 * t77);
     let t103 = t67 * t86;
     let t104 = dq1 * t85;
     let t105 = t66 * t88;
     let t106 = p.m2 * t100;
     let t107 = p.m2 * t101;
     let t108 = p.m2 * t102;
-    let t109 = p.m2 * (t76 * t100 + t77 * t101 + t78 * t102);
+    let t109 = p.m2 * fma(t78, t102, fma(t77, t101, t76 * t100));
     let t110 = -t13 * t31;
     let t111 = t14 * t31;
-    let t112 = t13 * t25 - t14 * t28;
-    let t113 = t66 + dq3 * t14;
-    let t114 = t67 + dq3 * t13;
-    let t115 = t68 + dq3 * t110;
-    let t116 = t69 + dq3 * t111;
+    let t112 = fma(-t14, t28, t13 * t25);
+    let t113 = fma(dq3, t14, t66);
+    let t114 = fma(dq3, t13, t67);
+    let t115 = fma(dq3, t110, t68);
+    let t116 = fma(dq3, t111, t69);
     let t117 = dq3 * t112;
-    let t118 = t13 * t113 - t14 * t114;
-    let t119 = t112 * t114 - dq1 * t111 - t13 * t117;
-    let t120 = dq1 * t110 - t112 * t113 + t14 * t117;
-    let t121 = t111 * t113 - t110 * t114 + t13 * t115 - t14 * t116;
-    let t122 = t25 + p.c3x * t23 + p.c3y * t14 + p.c3z * t24;
-    let t123 = t28 + p.c3x * t26 + p.c3y * t13 + p.c3z * t27;
-    let t124 = t31 + p.c3x * t29 + p.c3z * t30;
-    let t125 = p.i3xx * t23 + p.i3xy * t14 + p.i3xz * t24;
-    let t126 = p.i3xy * t23 + p.i3yy * t14 + p.i3yz * t24;
-    let t127 = p.i3xz * t23 + p.i3yz * t14 + p.i3zz * t24;
-    let t128 = p.i3xx * t26 + p.i3xy * t13 + p.i3xz * t27;
-    let t129 = p.i3xz * t26 + p.i3yz * t13 + p.i3zz * t27;
-    let t130 = t23 * t125 + t14 * t126 + t24 * t127;
-    let t131 = t26 * t125 + t13 * t126 + t27 * t127;
-    let t132 = t29 * t125 + t30 * t127;
-    let t133 = t26 * t128 + t13 * (p.i3xy * t26 + p.i3yy * t13 + p.i3yz * t27)
-        + t27 * t129;
-    let t134 = t29 * t128 + t30 * t129;
-    let t135 = t29 * (p.i3xx * t29 + p.i3xz * t30) + t30 * (p.i3xz * t29 + p.i3zz * t30);
+    let t118 = fma(-t14, t114, t13 * t113);
+    let t119 = fma(-t13, t117, fma(-dq1, t111, t112 * t114));
+    let t120 = fma(t14, t117, fma(-t112, t113, dq1 * t110));
+    let t121 = fma(-t14, t116, fma(t13, t115, fma(-t110, t114, t111 * t113)));
+    let t122 = fma(p.c3z, t24, fma(p.c3y, t14, fma(p.c3x, t23, t25)));
+    let t123 = fma(p.c3z, t27, fma(p.c3y, t13, fma(p.c3x, t26, t28)));
+    let t124 = fma(p.c3z, t30, fma(p.c3x, t29, t31));
+    let t125 = fma(p.i3xz, t24, fma(p.i3xy, t14, p.i3xx * t23));
+    let t126 = fma(p.i3yz, t24, fma(p.i3yy, t14, p.i3xy * t23));
+    let t127 = fma(p.i3zz, t24, fma(p.i3yz, t14, p.i3xz * t23));
+    let t128 = fma(p.i3xz, t27, fma(p.i3xy, t13, p.i3xx * t26));
+    let t129 = fma(p.i3zz, t27, fma(p.i3yz, t13, p.i3xz * t26));
+    let t130 = fma(t24, t127, fma(t14, t126, t23 * t125));
+    let t131 = fma(t27, t127, fma(t13, t126, t26 * t125));
+    let t132 = fma(t30, t127, t29 * t125);
+    let t133 = fma(
+        t27,
+        t129,
+        fma(t13, fma(p.i3yz, t27, fma(p.i3yy, t13, p.i3xy * t26)), t26 * t128),
+    );
+    let t134 = fma(t30, t129, t29 * t128);
+    let t135 = fma(
+        t30,
+        fma(p.i3zz, t30, p.i3xz * t29),
+        t29 * fma(p.i3xz, t30, p.i3xx * t29),
+    );
     let t136 = p.m3 * t122;
     let t137 = p.m3 * t123;
     let t138 = p.m3 * t124;
-    let t139 = p.m3 * (t122 * t122 + t123 * t123 + t124 * t124);
-    let t140 = t130 - t122 * t136 + t139;
-    let t141 = t131 - t123 * t136;
-    let t142 = t132 - t124 * t136;
-    let t143 = t133 + t139 - t123 * t137;
-    let t144 = t134 - t124 * t137;
-    let t145 = t135 + t139 - t124 * t138;
-    let t146 = t115 + t114 * t124 - dq1 * t123;
-    let t147 = t116 + dq1 * t122 - t113 * t124;
-    let t148 = t117 + t113 * t123 - t114 * t122;
+    let t139 = p.m3 * fma(t124, t124, fma(t123, t123, t122 * t122));
+    let t140 = fma(-t122, t136, t130) + t139;
+    let t141 = fma(-t123, t136, t131);
+    let t142 = fma(-t124, t136, t132);
+    let t143 = fma(-t123, t137, t133 + t139);
+    let t144 = fma(-t124, t137, t134);
+    let t145 = fma(-t124, t138, t135 + t139);
+    let t146 = fma(-dq1, t123, fma(t114, t124, t115));
+    let t147 = fma(-t113, t124, fma(dq1, t122, t116));
+    let t148 = fma(-t114, t122, fma(t113, t123, t117));
     let t149 = t114 * t132;
     let t150 = dq1 * t131;
     let t151 = t113 * t134;
     let t152 = p.m3 * t146;
     let t153 = p.m3 * t147;
     let t154 = p.m3 * t148;
-    let t155 = p.m3 * (t122 * t146 + t123 * t147 + t124 * t148);
+    let t155 = p.m3 * fma(t124, t148, fma(t123, t147, t122 * t146));
     let t156 = -t13 * t40;
     let t157 = t14 * t40;
-    let t158 = t13 * t34 - t14 * t37;
-    let t159 = t113 + dq4 * t14;
-    let t160 = t114 + dq4 * t13;
-    let t161 = t115 + dq4 * t156;
-    let t162 = t116 + dq4 * t157;
-    let t163 = t117 + dq4 * t158;
-    let t164 = t13 * t159 - t14 * t160;
-    let t165 = t158 * t160 - dq1 * t157 - t13 * t163;
-    let t166 = dq1 * t156 - t158 * t159 + t14 * t163;
-    let t167 = t157 * t159 - t156 * t160 + t13 * t161 - t14 * t162;
-    let t168 = t34 + p.c4x * t32 + p.c4y * t14 + p.c4z * t33;
-    let t169 = t37 + p.c4x * t35 + p.c4y * t13 + p.c4z * t36;
-    let t170 = t40 + p.c4x * t38 + p.c4z * t39;
-    let t171 = p.i4xx * t32 + p.i4xy * t14 + p.i4xz * t33;
-    let t172 = p.i4xy * t32 + p.i4yy * t14 + p.i4yz * t33;
-    let t173 = p.i4xz * t32 + p.i4yz * t14 + p.i4zz * t33;
-    let t174 = p.i4xx * t35 + p.i4xy * t13 + p.i4xz * t36;
-    let t175 = p.i4xz * t35 + p.i4yz * t13 + p.i4zz * t36;
-    let t176 = t32 * t171 + t14 * t172 + t33 * t173;
-    let t177 = t35 * t171 + t13 * t172 + t36 * t173;
-    let t178 = t38 * t171 + t39 * t173;
-    let t179 = t35 * t174 + t13 * (p.i4xy * t35 + p.i4yy * t13 + p.i4yz * t36)
-        + t36 * t175;
-    let t180 = t38 * t174 + t39 * t175;
-    let t181 = t38 * (p.i4xx * t38 + p.i4xz * t39) + t39 * (p.i4xz * t38 + p.i4zz * t39);
+    let t158 = fma(-t14, t37, t13 * t34);
+    let t159 = fma(dq4, t14, t113);
+    let t160 = fma(dq4, t13, t114);
+    let t161 = fma(dq4, t156, t115);
+    let t162 = fma(dq4, t157, t116);
+    let t163 = fma(dq4, t158, t117);
+    let t164 = fma(-t14, t160, t13 * t159);
+    let t165 = fma(-t13, t163, fma(-dq1, t157, t158 * t160));
+    let t166 = fma(t14, t163, fma(-t158, t159, dq1 * t156));
+    let t167 = fma(-t14, t162, fma(t13, t161, fma(-t156, t160, t157 * t159)));
+    let t168 = fma(p.c4z, t33, fma(p.c4y, t14, fma(p.c4x, t32, t34)));
+    let t169 = fma(p.c4z, t36, fma(p.c4y, t13, fma(p.c4x, t35, t37)));
+    let t170 = fma(p.c4z, t39, fma(p.c4x, t38, t40));
+    let t171 = fma(p.i4xz, t33, fma(p.i4xy, t14, p.i4xx * t32));
+    let t172 = fma(p.i4yz, t33, fma(p.i4yy, t14, p.i4xy * t32));
+    let t173 = fma(p.i4zz, t33, fma(p.i4yz, t14, p.i4xz * t32));
+    let t174 = fma(p.i4xz, t36, fma(p.i4xy, t13, p.i4xx * t35));
+    let t175 = fma(p.i4zz, t36, fma(p.i4yz, t13, p.i4xz * t35));
+    let t176 = fma(t33, t173, fma(t14, t172, t32 * t171));
+    let t177 = fma(t36, t173, fma(t13, t172, t35 * t171));
+    let t178 = fma(t39, t173, t38 * t171);
+    let t179 = fma(
+        t36,
+        t175,
+        fma(t13, fma(p.i4yz, t36, fma(p.i4yy, t13, p.i4xy * t35)), t35 * t174),
+    );
+    let t180 = fma(t39, t175, t38 * t174);
+    let t181 = fma(
+        t39,
+        fma(p.i4zz, t39, p.i4xz * t38),
+        t38 * fma(p.i4xz, t39, p.i4xx * t38),
+    );
     let t182 = p.m4 * t168;
     let t183 = p.m4 * t169;
     let t184 = p.m4 * t170;
-    let t185 = p.m4 * (t168 * t168 + t169 * t169 + t170 * t170);
-    let t186 = t176 - t168 * t182 + t185;
-    let t187 = t177 - t169 * t182;
-    let t188 = t178 - t170 * t182;
-    let t189 = t179 + t185 - t169 * t183;
-    let t190 = t180 - t170 * t183;
-    let t191 = t181 + t185 - t170 * t184;
-    let t192 = t161 + t160 * t170 - dq1 * t169;
-    let t193 = t162 + dq1 * t168 - t159 * t170;
-    let t194 = t163 + t159 * t169 - t160 * t168;
+    let t185 = p.m4 * fma(t170, t170, fma(t169, t169, t168 * t168));
+    let t186 = fma(-t168, t182, t176) + t185;
+    let t187 = fma(-t169, t182, t177);
+    let t188 = fma(-t170, t182, t178);
+    let t189 = fma(-t169, t183, t179 + t185);
+    let t190 = fma(-t170, t183, t180);
+    let t191 = fma(-t170, t184, t181 + t185);
+    let t192 = fma(-dq1, t169, fma(t160, t170, t161));
+    let t193 = fma(-t159, t170, fma(dq1, t168, t162));
+    let t194 = fma(-t160, t168, fma(t159, t169, t163));
     let t195 = t160 * t178;
     let t196 = dq1 * t177;
     let t197 = t159 * t180;
     let t198 = p.m4 * t192;
     let t199 = p.m4 * t193;
     let t200 = p.m4 * t194;
-    let t201 = p.m4 * (t168 * t192 + t169 * t193 + t170 * t194);
-    let t202 = t39 * t46 - t36 * t49;
-    let t203 = t33 * t49 - t39 * t43;
-    let t204 = t36 * t43 - t33 * t46;
-    let t205 = t159 + dq5 * t33;
-    let t206 = t160 + dq5 * t36;
-    let t207 = dq1 + dq5 * t39;
-    let t208 = t161 + dq5 * t202;
-    let t209 = t162 + dq5 * t203;
-    let t210 = t163 + dq5 * t204;
-    let t211 = t39 * t206 - t36 * t207;
-    let t212 = t33 * t207 - t39 * t205;
-    let t213 = t36 * t205 - t33 * t206;
-    let t214 = t204 * t206 - t203 * t207 + t39 * t209 - t36 * t210;
-    let t215 = t202 * t207 - t204 * t205 + t33 * t210 - t39 * t208;
-    let t216 = t203 * t205 - t202 * t206 + t36 * t208 - t33 * t209;
-    let t217 = t43 + p.c5x * t41 + p.c5z * t33;
-    let t218 = t46 + p.c5x * t44 + p.c5z * t36;
-    let t219 = t49 + p.c5x * t47 + p.c5z * t39;
-    let t220 = p.i5xx * t41 + p.i5xy * t42 + p.i5xz * t33;
-    let t221 = p.i5xy * t41 + p.i5yy * t42 + p.i5yz * t33;
-    let t222 = p.i5xz * t41 + p.i5yz * t42 + p.i5zz * t33;
-    let t223 = p.i5xx * t44 + p.i5xy * t45 + p.i5xz * t36;
-    let t224 = p.i5xy * t44 + p.i5yy * t45 + p.i5yz * t36;
-    let t225 = p.i5xz * t44 + p.i5yz * t45 + p.i5zz * t36;
-    let t226 = t41 * t220 + t42 * t221 + t33 * t222;
-    let t227 = t44 * t220 + t45 * t221 + t36 * t222;
-    let t228 = t47 * t220 + t48 * t221 + t39 * t222;
-    let t229 = t44 * t223 + t45 * t224 + t36 * t225;
-    let t230 = t47 * t223 + t48 * t224 + t39 * t225;
-    let t231 = t47 * (p.i5xx * t47 + p.i5xy * t48 + p.i5xz * t39)
-        + t48 * (p.i5xy * t47 + p.i5yy * t48 + p.i5yz * t39)
-        + t39 * (p.i5xz * t47 + p.i5yz * t48 + p.i5zz * t39);
+    let t201 = p.m4 * fma(t170, t194, fma(t169, t193, t168 * t192));
+    let t202 = fma(-t36, t49, t39 * t46);
+    let t203 = fma(-t39, t43, t33 * t49);
+    let t204 = fma(-t33, t46, t36 * t43);
+    let t205 = fma(dq5, t33, t159);
+    let t206 = fma(dq5, t36, t160);
+    let t207 = fma(dq5, t39, dq1);
+    let t208 = fma(dq5, t202, t161);
+    let t209 = fma(dq5, t203, t162);
+    let t210 = fma(dq5, t204, t163);
+    let t211 = fma(-t36, t207, t39 * t206);
+    let t212 = fma(-t39, t205, t33 * t207);
+    let t213 = fma(-t33, t206, t36 * t205);
+    let t214 = fma(-t36, t210, fma(t39, t209, fma(-t203, t207, t204 * t206)));
+    let t215 = fma(-t39, t208, fma(t33, t210, fma(-t204, t205, t202 * t207)));
+    let t216 = fma(-t33, t209, fma(t36, t208, fma(-t202, t206, t203 * t205)));
+    let t217 = fma(p.c5z, t33, fma(p.c5x, t41, t43));
+    let t218 = fma(p.c5z, t36, fma(p.c5x, t44, t46));
+    let t219 = fma(p.c5z, t39, fma(p.c5x, t47, t49));
+    let t220 = fma(p.i5xz, t33, fma(p.i5xy, t42, p.i5xx * t41));
+    let t221 = fma(p.i5yz, t33, fma(p.i5yy, t42, p.i5xy * t41));
+    let t222 = fma(p.i5zz, t33, fma(p.i5yz, t42, p.i5xz * t41));
+    let t223 = fma(p.i5xz, t36, fma(p.i5xy, t45, p.i5xx * t44));
+    let t224 = fma(p.i5yz, t36, fma(p.i5yy, t45, p.i5xy * t44));
+    let t225 = fma(p.i5zz, t36, fma(p.i5yz, t45, p.i5xz * t44));
+    let t226 = fma(t33, t222, fma(t42, t221, t41 * t220));
+    let t227 = fma(t36, t222, fma(t45, t221, t44 * t220));
+    let t228 = fma(t39, t222, fma(t48, t221, t47 * t220));
+    let t229 = fma(t36, t225, fma(t45, t224, t44 * t223));
+    let t230 = fma(t39, t225, fma(t48, t224, t47 * t223));
+    let t231 = fma(
+        t39,
+        fma(p.i5zz, t39, fma(p.i5yz, t48, p.i5xz * t47)),
+        fma(
+            t48,
+            fma(p.i5yz, t39, fma(p.i5yy, t48, p.i5xy * t47)),
+            t47 * fma(p.i5xz, t39, fma(p.i5xy, t48, p.i5xx * t47)),
+        ),
+    );
     let t232 = p.m5 * t217;
     let t233 = p.m5 * t218;
     let t234 = p.m5 * t219;
-    let t235 = p.m5 * (t217 * t217 + t218 * t218 + t219 * t219);
-    let t236 = t226 - t217 * t232 + t235;
-    let t237 = t227 - t218 * t232;
-    let t238 = t228 - t219 * t232;
-    let t239 = t229 + t235 - t218 * t233;
-    let t240 = t230 - t219 * t233;
-    let t241 = t231 + t235 - t219 * t234;
-    let t242 = t208 + t206 * t219 - t207 * t218;
-    let t243 = t209 + t207 * t217 - t205 * t219;
-    let t244 = t210 + t205 * t218 - t206 * t217;
+    let t235 = p.m5 * fma(t219, t219, fma(t218, t218, t217 * t217));
+    let t236 = fma(-t217, t232, t226) + t235;
+    let t237 = fma(-t218, t232, t227);
+    let t238 = fma(-t219, t232, t228);
+    let t239 = fma(-t218, t233, t229 + t235);
+    let t240 = fma(-t219, t233, t230);
+    let t241 = fma(-t219, t234, t231 + t235);
+    let t242 = fma(-t207, t218, fma(t206, t219, t208));
+    let t243 = fma(-t205, t219, fma(t207, t217, t209));
+    let t244 = fma(-t206, t217, fma(t205, t218, t210));
     let t245 = t206 * t228;
     let t246 = t207 * t227;
     let t247 = t205 * t230;
     let t248 = p.m5 * t242;
     let t249 = p.m5 * t243;
     let t250 = p.m5 * t244;
-    let t251 = p.m5 * (t217 * t242 + t218 * t243 + t219 * t244);
-    let t252 = t47 * t55 - t44 * t58;
-    let t253 = t41 * t58 - t47 * t52;
-    let t254 = t44 * t52 - t41 * t55;
-    let t255 = t205 + dq6 * t41;
-    let t256 = t206 + dq6 * t44;
-    let t257 = t207 + dq6 * t47;
-    let t258 = t208 + dq6 * t252;
-    let t259 = t209 + dq6 * t253;
-    let t260 = t210 + dq6 * t254;
-    let t261 = t47 * t256 - t44 * t257;
-    let t262 = t41 * t257 - t47 * t255;
-    let t263 = t44 * t255 - t41 * t256;
-    let t264 = t254 * t256 - t253 * t257 + t47 * t259 - t44 * t260;
-    let t265 = t252 * t257 - t254 * t255 + t41 * t260 - t47 * t258;
-    let t266 = t253 * t255 - t252 * t256 + t44 * t258 - t41 * t259;
-    let t267 = t52 + p.c6x * t41 + p.c6y * t50 + p.c6z * t51;
-    let t268 = t55 + p.c6x * t44 + p.c6y * t53 + p.c6z * t54;
-    let t269 = t58 + p.c6x * t47 + p.c6y * t56 + p.c6z * t57;
-    let t270 = p.i6xx * t41 + p.i6xy * t50 + p.i6xz * t51;
-    let t271 = p.i6xy * t41 + p.i6yy * t50 + p.i6yz * t51;
-    let t272 = p.i6xz * t41 + p.i6yz * t50 + p.i6zz * t51;
-    let t273 = p.i6xx * t44 + p.i6xy * t53 + p.i6xz * t54;
-    let t274 = p.i6xy * t44 + p.i6yy * t53 + p.i6yz * t54;
-    let t275 = p.i6xz * t44 + p.i6yz * t53 + p.i6zz * t54;
-    let t276 = t41 * t270 + t50 * t271 + t51 * t272;
-    let t277 = t44 * t270 + t53 * t271 + t54 * t272;
-    let t278 = t47 * t270 + t56 * t271 + t57 * t272;
-    let t279 = t44 * t273 + t53 * t274 + t54 * t275;
-    let t280 = t47 * t273 + t56 * t274 + t57 * t275;
-    let t281 = t47 * (p.i6xx * t47 + p.i6xy * t56 + p.i6xz * t57)
-        + t56 * (p.i6xy * t47 + p.i6yy * t56 + p.i6yz * t57)
-        + t57 * (p.i6xz * t47 + p.i6yz * t56 + p.i6zz * t57);
+    let t251 = p.m5 * fma(t219, t244, fma(t218, t243, t217 * t242));
+    let t252 = fma(-t44, t58, t47 * t55);
+    let t253 = fma(-t47, t52, t41 * t58);
+    let t254 = fma(-t41, t55, t44 * t52);
+    let t255 = fma(dq6, t41, t205);
+    let t256 = fma(dq6, t44, t206);
+    let t257 = fma(dq6, t47, t207);
+    let t258 = fma(dq6, t252, t208);
+    let t259 = fma(dq6, t253, t209);
+    let t260 = fma(dq6, t254, t210);
+    let t261 = fma(-t44, t257, t47 * t256);
+    let t262 = fma(-t47, t255, t41 * t257);
+    let t263 = fma(-t41, t256, t44 * t255);
+    let t264 = fma(-t44, t260, fma(t47, t259, fma(-t253, t257, t254 * t256)));
+    let t265 = fma(-t47, t258, fma(t41, t260, fma(-t254, t255, t252 * t257)));
+    let t266 = fma(-t41, t259, fma(t44, t258, fma(-t252, t256, t253 * t255)));
+    let t267 = fma(p.c6z, t51, fma(p.c6y, t50, fma(p.c6x, t41, t52)));
+    let t268 = fma(p.c6z, t54, fma(p.c6y, t53, fma(p.c6x, t44, t55)));
+    let t269 = fma(p.c6z, t57, fma(p.c6y, t56, fma(p.c6x, t47, t58)));
+    let t270 = fma(p.i6xz, t51, fma(p.i6xy, t50, p.i6xx * t41));
+    let t271 = fma(p.i6yz, t51, fma(p.i6yy, t50, p.i6xy * t41));
+    let t272 = fma(p.i6zz, t51, fma(p.i6yz, t50, p.i6xz * t41));
+    let t273 = fma(p.i6xz, t54, fma(p.i6xy, t53, p.i6xx * t44));
+    let t274 = fma(p.i6yz, t54, fma(p.i6yy, t53, p.i6xy * t44));
+    let t275 = fma(p.i6zz, t54, fma(p.i6yz, t53, p.i6xz * t44));
+    let t276 = fma(t51, t272, fma(t50, t271, t41 * t270));
+    let t277 = fma(t54, t272, fma(t53, t271, t44 * t270));
+    let t278 = fma(t57, t272, fma(t56, t271, t47 * t270));
+    let t279 = fma(t54, t275, fma(t53, t274, t44 * t273));
+    let t280 = fma(t57, t275, fma(t56, t274, t47 * t273));
+    let t281 = fma(
+        t57,
+        fma(p.i6zz, t57, fma(p.i6yz, t56, p.i6xz * t47)),
+        fma(
+            t56,
+            fma(p.i6yz, t57, fma(p.i6yy, t56, p.i6xy * t47)),
+            t47 * fma(p.i6xz, t57, fma(p.i6xy, t56, p.i6xx * t47)),
+        ),
+    );
     let t282 = p.m6 * t267;
     let t283 = p.m6 * t268;
     let t284 = p.m6 * t269;
-    let t285 = p.m6 * (t267 * t267 + t268 * t268 + t269 * t269);
-    let t286 = t276 - t267 * t282 + t285;
-    let t287 = t277 - t268 * t282;
-    let t288 = t278 - t269 * t282;
-    let t289 = t279 + t285 - t268 * t283;
-    let t290 = t280 - t269 * t283;
-    let t291 = t281 + t285 - t269 * t284;
-    let t292 = t258 + t256 * t269 - t257 * t268;
-    let t293 = t259 + t257 * t267 - t255 * t269;
-    let t294 = t260 + t255 * t268 - t256 * t267;
+    let t285 = p.m6 * fma(t269, t269, fma(t268, t268, t267 * t267));
+    let t286 = fma(-t267, t282, t276) + t285;
+    let t287 = fma(-t268, t282, t277);
+    let t288 = fma(-t269, t282, t278);
+    let t289 = fma(-t268, t283, t279 + t285);
+    let t290 = fma(-t269, t283, t280);
+    let t291 = fma(-t269, t284, t281 + t285);
+    let t292 = fma(-t257, t268, fma(t256, t269, t258));
+    let t293 = fma(-t255, t269, fma(t257, t267, t259));
+    let t294 = fma(-t256, t267, fma(t255, t268, t260));
     let t295 = t256 * t278;
     let t296 = t257 * t277;
     let t297 = t255 * t280;
     let t298 = p.m6 * t292;
     let t299 = p.m6 * t293;
     let t300 = p.m6 * t294;
-    let t301 = p.m6 * (t267 * t292 + t268 * t293 + t269 * t294);
-    let t302 = 2.0 * t295 - 2.0 * t296 + 2.0 * t301 - 2.0 * t267 * t298;
-    let t303 = t257 * t276 - t255 * t278 + t256 * t280 - t257 * t279 - t268 * t298
-        - t267 * t299;
-    let t304 = t255 * t277 - t256 * t276 + t256 * t281 - t257 * t280 - t269 * t298
-        - t267 * t300;
-    let t305 = 2.0 * t296 - 2.0 * t297 + 2.0 * t301 - 2.0 * t268 * t299;
-    let t306 = t255 * t279 - t256 * t277 + t257 * t278 - t255 * t281 - t269 * t299
-        - t268 * t300;
-    let t307 = 2.0 * t297 - 2.0 * t295 + 2.0 * t301 - 2.0 * t269 * t300;
-    let t308 = t255 * t286 + t256 * t287 + t257 * t288 + t260 * t283 - t259 * t284;
-    let t309 = t255 * t287 + t256 * t289 + t257 * t290 + t258 * t284 - t260 * t282;
-    let t310 = t255 * t288 + t256 * t290 + t257 * t291 + t259 * t282 - t258 * t283;
-    let t311 = p.m6 * t258 - t257 * t283 + t256 * t284;
-    let t312 = p.m6 * t259 - t255 * t284 + t257 * t282;
-    let t313 = p.m6 * t260 - t256 * t282 + t255 * t283;
-    let t314 = t41 * t286 + t44 * t287 + t47 * t288 + t254 * t283 - t253 * t284;
-    let t315 = t41 * t287 + t44 * t289 + t47 * t290 + t252 * t284 - t254 * t282;
-    let t316 = t41 * t288 + t44 * t290 + t47 * t291 + t253 * t282 - t252 * t283;
-    let t317 = p.m6 * t252 - t47 * t283 + t44 * t284;
-    let t318 = p.m6 * t253 - t41 * t284 + t47 * t282;
-    let t319 = p.m6 * t254 - t44 * t282 + t41 * t283;
+    let t301 = p.m6 * fma(t269, t294, fma(t268, t293, t267 * t292));
+    let t302 = fma(-2.0 * t267, t298, fma(2.0, t301, fma(-2.0, t296, 2.0 * t295)));
+    let t0_f = fma(-t257, t279, fma(t256, t280, fma(-t255, t278, t257 * t276)));
+    let t303 = fma(-t267, t299, fma(-t268, t298, t0_f));
+    let t1_f = fma(-t257, t280, fma(t256, t281, fma(-t256, t276, t255 * t277)));
+    let t304 = fma(-t267, t300, fma(-t269, t298, t1_f));
+    let t305 = fma(-2.0 * t268, t299, fma(2.0, t301, fma(-2.0, t297, 2.0 * t296)));
+    let t2_f = fma(-t255, t281, fma(t257, t278, fma(-t256, t277, t255 * t279)));
+    let t306 = fma(-t268, t300, fma(-t269, t299, t2_f));
+    let t307 = fma(-2.0 * t269, t300, fma(2.0, t301, fma(-2.0, t295, 2.0 * t297)));
+    let t3_f = fma(t260, t283, fma(t257, t288, fma(t256, t287, t255 * t286)));
+    let t308 = fma(-t259, t284, t3_f);
+    let t4_f = fma(t258, t284, fma(t257, t290, fma(t256, t289, t255 * t287)));
+    let t309 = fma(-t260, t282, t4_f);
+    let t5_f = fma(t259, t282, fma(t257, t291, fma(t256, t290, t255 * t288)));
+    let t310 = fma(-t258, t283, t5_f);
+    let t311 = fma(t256, t284, fma(-t257, t283, p.m6 * t258));
+    let t312 = fma(t257, t282, fma(-t255, t284, p.m6 * t259));
+    let t313 = fma(t255, t283, fma(-t256, t282, p.m6 * t260));
+    let t6_f = fma(t254, t283, fma(t47, t288, fma(t44, t287, t41 * t286)));
+    let t314 = fma(-t253, t284, t6_f);
+    let t7_f = fma(t252, t284, fma(t47, t290, fma(t44, t289, t41 * t287)));
+    let t315 = fma(-t254, t282, t7_f);
+    let t8_f = fma(t253, t282, fma(t47, t291, fma(t44, t290, t41 * t288)));
+    let t316 = fma(-t252, t283, t8_f);
+    let t317 = fma(t44, t284, fma(-t47, t283, p.m6 * t252));
+    let t318 = fma(t47, t282, fma(-t41, t284, p.m6 * t253));
+    let t319 = fma(t41, t283, fma(-t44, t282, p.m6 * t254));
     let t320 = t41 * t302;
     let t321 = t44 * t303;
     let t322 = t47 * t304;
@@ -2870,30 +3624,39 @@ pub fn state_matrices(
     let t356 = t41 * t313;
     let t357 = t41 * t312;
     let t358 = t44 * t311;
-    let t359 = t261 * t286 + t262 * t287 + t263 * t288 + t266 * t283 - t265 * t284
-        + 0.5 * t320 + 0.5 * t321 + 0.5 * t322 + 0.5 * t329 - 0.5 * t330 + 0.5 * t341
-        - 0.5 * t342 + 0.5 * t347 - 0.5 * t348;
-    let t360 = t261 * t287 + t262 * t289 + t263 * t290 + t264 * t284 - t266 * t282
-        + 0.5 * t323 + 0.5 * t324 + 0.5 * t325 + 0.5 * t331 - 0.5 * t332 + 0.5 * t343
-        - 0.5 * t344 + 0.5 * t349 - 0.5 * t350;
-    let t361 = t261 * t288 + t262 * t290 + t263 * t291 + t265 * t282 - t264 * t283
-        + 0.5 * t326 + 0.5 * t327 + 0.5 * t328 + 0.5 * t333 - 0.5 * t334 + 0.5 * t345
-        - 0.5 * t346 + 0.5 * t351 - 0.5 * t352;
-    let t362 = p.m6 * t264 - t263 * t283 + t262 * t284 - 0.5 * t335 + 0.5 * t336
-        + 0.5 * t353 - 0.5 * t354;
-    let t363 = p.m6 * t265 - t261 * t284 + t263 * t282 - 0.5 * t337 + 0.5 * t338
-        + 0.5 * t355 - 0.5 * t356;
-    let t364 = p.m6 * t266 - t262 * t282 + t261 * t283 - 0.5 * t339 + 0.5 * t340
-        + 0.5 * t357 - 0.5 * t358;
-    let t365 = 0.5 * t320 + 0.5 * t321 + 0.5 * t322 + 0.5 * t329 - 0.5 * t330
-        - 0.5 * t341 + 0.5 * t342 - 0.5 * t347 + 0.5 * t348;
-    let t366 = 0.5 * t323 + 0.5 * t324 + 0.5 * t325 + 0.5 * t331 - 0.5 * t332
-        - 0.5 * t343 + 0.5 * t344 - 0.5 * t349 + 0.5 * t350;
-    let t367 = 0.5 * t326 + 0.5 * t327 + 0.5 * t328 + 0.5 * t333 - 0.5 * t334
-        - 0.5 * t345 + 0.5 * t346 - 0.5 * t351 + 0.5 * t352;
-    let t368 = 0.5 * t336 - 0.5 * t335 - 0.5 * t353 + 0.5 * t354;
-    let t369 = 0.5 * t338 - 0.5 * t337 - 0.5 * t355 + 0.5 * t356;
-    let t370 = 0.5 * t340 - 0.5 * t339 - 0.5 * t357 + 0.5 * t358;
+    let t9_f = fma(t266, t283, fma(t263, t288, fma(t262, t287, t261 * t286)));
+    let t10_f = fma(0.5, t321, fma(0.5, t320, fma(-t265, t284, t9_f)));
+    let t11_f = fma(-0.5, t330, fma(0.5, t329, fma(0.5, t322, t10_f)));
+    let t12_f = fma(0.5, t347, fma(-0.5, t342, fma(0.5, t341, t11_f)));
+    let t359 = fma(-0.5, t348, t12_f);
+    let t13_f = fma(t264, t284, fma(t263, t290, fma(t262, t289, t261 * t287)));
+    let t14_f = fma(0.5, t324, fma(0.5, t323, fma(-t266, t282, t13_f)));
+    let t15_f = fma(-0.5, t332, fma(0.5, t331, fma(0.5, t325, t14_f)));
+    let t16_f = fma(0.5, t349, fma(-0.5, t344, fma(0.5, t343, t15_f)));
+    let t360 = fma(-0.5, t350, t16_f);
+    let t17_f = fma(t265, t282, fma(t263, t291, fma(t262, t290, t261 * t288)));
+    let t18_f = fma(0.5, t327, fma(0.5, t326, fma(-t264, t283, t17_f)));
+    let t19_f = fma(-0.5, t334, fma(0.5, t333, fma(0.5, t328, t18_f)));
+    let t20_f = fma(0.5, t351, fma(-0.5, t346, fma(0.5, t345, t19_f)));
+    let t361 = fma(-0.5, t352, t20_f);
+    let t21_f = fma(-0.5, t335, fma(t262, t284, fma(-t263, t283, p.m6 * t264)));
+    let t362 = fma(-0.5, t354, fma(0.5, t353, fma(0.5, t336, t21_f)));
+    let t22_f = fma(-0.5, t337, fma(t263, t282, fma(-t261, t284, p.m6 * t265)));
+    let t363 = fma(-0.5, t356, fma(0.5, t355, fma(0.5, t338, t22_f)));
+    let t23_f = fma(-0.5, t339, fma(t261, t283, fma(-t262, t282, p.m6 * t266)));
+    let t364 = fma(-0.5, t358, fma(0.5, t357, fma(0.5, t340, t23_f)));
+    let t24_f = fma(0.5, t329, fma(0.5, t322, fma(0.5, t321, 0.5 * t320)));
+    let t25_f = fma(0.5, t342, fma(-0.5, t341, fma(-0.5, t330, t24_f)));
+    let t365 = fma(0.5, t348, fma(-0.5, t347, t25_f));
+    let t26_f = fma(0.5, t331, fma(0.5, t325, fma(0.5, t324, 0.5 * t323)));
+    let t27_f = fma(0.5, t344, fma(-0.5, t343, fma(-0.5, t332, t26_f)));
+    let t366 = fma(0.5, t350, fma(-0.5, t349, t27_f));
+    let t28_f = fma(0.5, t333, fma(0.5, t328, fma(0.5, t327, 0.5 * t326)));
+    let t29_f = fma(0.5, t346, fma(-0.5, t345, fma(-0.5, t334, t28_f)));
+    let t367 = fma(0.5, t352, fma(-0.5, t351, t29_f));
+    let t368 = fma(0.5, t354, fma(-0.5, t353, fma(-0.5, t335, 0.5 * t336)));
+    let t369 = fma(0.5, t356, fma(-0.5, t355, fma(-0.5, t337, 0.5 * t338)));
+    let t370 = fma(0.5, t358, fma(-0.5, t357, fma(-0.5, t339, 0.5 * t340)));
     let t371 = p.m5 + p.m6;
     let t372 = t232 + t282;
     let t373 = t233 + t283;
@@ -2907,30 +3670,36 @@ pub fn state_matrices(
     let t381 = t248 + t298;
     let t382 = t249 + t299;
     let t383 = t250 + t300;
-    let t384 = (2.0 * t245 - 2.0 * t246 + 2.0 * t251 - 2.0 * t217 * t248) + t302;
-    let t385 = (t207 * t226 - t205 * t228 + t206 * t230 - t207 * t229 - t218 * t248
-        - t217 * t249) + t303;
-    let t386 = (t205 * t227 - t206 * t226 + t206 * t231 - t207 * t230 - t219 * t248
-        - t217 * t250) + t304;
-    let t387 = (2.0 * t246 - 2.0 * t247 + 2.0 * t251 - 2.0 * t218 * t249) + t305;
-    let t388 = (t205 * t229 - t206 * t227 + t207 * t228 - t205 * t231 - t219 * t249
-        - t218 * t250) + t306;
-    let t389 = (2.0 * t247 - 2.0 * t245 + 2.0 * t251 - 2.0 * t219 * t250) + t307;
-    let t390 = (t205 * t236 + t206 * t237 + t207 * t238 + t210 * t233 - t209 * t234)
-        + t308;
-    let t391 = (t205 * t237 + t206 * t239 + t207 * t240 + t208 * t234 - t210 * t232)
-        + t309;
-    let t392 = (t205 * t238 + t206 * t240 + t207 * t241 + t209 * t232 - t208 * t233)
-        + t310;
-    let t393 = (p.m5 * t208 - t207 * t233 + t206 * t234) + t311;
-    let t394 = (p.m5 * t209 - t205 * t234 + t207 * t232) + t312;
-    let t395 = (p.m5 * t210 - t206 * t232 + t205 * t233) + t313;
-    let t396 = t33 * t375 + t36 * t376 + t39 * t377 + t204 * t373 - t203 * t374;
-    let t397 = t33 * t376 + t36 * t378 + t39 * t379 + t202 * t374 - t204 * t372;
-    let t398 = t33 * t377 + t36 * t379 + t39 * t380 + t203 * t372 - t202 * t373;
-    let t399 = t202 * t371 - t39 * t373 + t36 * t374;
-    let t400 = t203 * t371 - t33 * t374 + t39 * t372;
-    let t401 = t204 * t371 - t36 * t372 + t33 * t373;
+    let t384 = fma(-2.0 * t217, t248, fma(2.0, t251, fma(-2.0, t246, 2.0 * t245)))
+        + t302;
+    let t30_f = fma(-t207, t229, fma(t206, t230, fma(-t205, t228, t207 * t226)));
+    let t385 = fma(-t217, t249, fma(-t218, t248, t30_f)) + t303;
+    let t31_f = fma(-t207, t230, fma(t206, t231, fma(-t206, t226, t205 * t227)));
+    let t386 = fma(-t217, t250, fma(-t219, t248, t31_f)) + t304;
+    let t387 = fma(-2.0 * t218, t249, fma(2.0, t251, fma(-2.0, t247, 2.0 * t246)))
+        + t305;
+    let t32_f = fma(-t205, t231, fma(t207, t228, fma(-t206, t227, t205 * t229)));
+    let t388 = fma(-t218, t250, fma(-t219, t249, t32_f)) + t306;
+    let t389 = fma(-2.0 * t219, t250, fma(2.0, t251, fma(-2.0, t245, 2.0 * t247)))
+        + t307;
+    let t33_f = fma(t210, t233, fma(t207, t238, fma(t206, t237, t205 * t236)));
+    let t390 = fma(-t209, t234, t33_f) + t308;
+    let t34_f = fma(t208, t234, fma(t207, t240, fma(t206, t239, t205 * t237)));
+    let t391 = fma(-t210, t232, t34_f) + t309;
+    let t35_f = fma(t209, t232, fma(t207, t241, fma(t206, t240, t205 * t238)));
+    let t392 = fma(-t208, t233, t35_f) + t310;
+    let t393 = fma(t206, t234, fma(-t207, t233, p.m5 * t208)) + t311;
+    let t394 = fma(t207, t232, fma(-t205, t234, p.m5 * t209)) + t312;
+    let t395 = fma(t205, t233, fma(-t206, t232, p.m5 * t210)) + t313;
+    let t36_f = fma(t204, t373, fma(t39, t377, fma(t36, t376, t33 * t375)));
+    let t396 = fma(-t203, t374, t36_f);
+    let t37_f = fma(t202, t374, fma(t39, t379, fma(t36, t378, t33 * t376)));
+    let t397 = fma(-t204, t372, t37_f);
+    let t38_f = fma(t203, t372, fma(t39, t380, fma(t36, t379, t33 * t377)));
+    let t398 = fma(-t202, t373, t38_f);
+    let t399 = fma(t36, t374, fma(-t39, t373, t202 * t371));
+    let t400 = fma(t39, t372, fma(-t33, t374, t203 * t371));
+    let t401 = fma(t33, t373, fma(-t36, t372, t204 * t371));
     let t402 = t33 * t384;
     let t403 = t36 * t385;
     let t404 = t39 * t386;
@@ -2970,18 +3739,20 @@ pub fn state_matrices(
     let t438 = t33 * t395;
     let t439 = t33 * t394;
     let t440 = t36 * t393;
-    let t441 = t211 * t377 + t212 * t379 + t213 * t380 + t215 * t372 - t214 * t373
-        + 0.5 * t408 + 0.5 * t409 + 0.5 * t410 + 0.5 * t415 - 0.5 * t416 + 0.5 * t427
-        - 0.5 * t428 + 0.5 * t433 - 0.5 * t434;
-    let t442 = t214 * t371 - t213 * t373 + t212 * t374 - 0.5 * t417 + 0.5 * t418
-        + 0.5 * t435 - 0.5 * t436;
-    let t443 = t215 * t371 - t211 * t374 + t213 * t372 - 0.5 * t419 + 0.5 * t420
-        + 0.5 * t437 - 0.5 * t438;
-    let t444 = t216 * t371 - t212 * t372 + t211 * t373 - 0.5 * t421 + 0.5 * t422
-        + 0.5 * t439 - 0.5 * t440;
-    let t445 = 0.5 * t418 - 0.5 * t417 - 0.5 * t435 + 0.5 * t436;
-    let t446 = 0.5 * t420 - 0.5 * t419 - 0.5 * t437 + 0.5 * t438;
-    let t447 = 0.5 * t422 - 0.5 * t421 - 0.5 * t439 + 0.5 * t440;
+    let t39_f = fma(t215, t372, fma(t213, t380, fma(t212, t379, t211 * t377)));
+    let t40_f = fma(0.5, t409, fma(0.5, t408, fma(-t214, t373, t39_f)));
+    let t41_f = fma(-0.5, t416, fma(0.5, t415, fma(0.5, t410, t40_f)));
+    let t42_f = fma(0.5, t433, fma(-0.5, t428, fma(0.5, t427, t41_f)));
+    let t441 = fma(-0.5, t434, t42_f);
+    let t43_f = fma(-0.5, t417, fma(t212, t374, fma(-t213, t373, t214 * t371)));
+    let t442 = fma(-0.5, t436, fma(0.5, t435, fma(0.5, t418, t43_f)));
+    let t44_f = fma(-0.5, t419, fma(t213, t372, fma(-t211, t374, t215 * t371)));
+    let t443 = fma(-0.5, t438, fma(0.5, t437, fma(0.5, t420, t44_f)));
+    let t45_f = fma(-0.5, t421, fma(t211, t373, fma(-t212, t372, t216 * t371)));
+    let t444 = fma(-0.5, t440, fma(0.5, t439, fma(0.5, t422, t45_f)));
+    let t445 = fma(0.5, t436, fma(-0.5, t435, fma(-0.5, t417, 0.5 * t418)));
+    let t446 = fma(0.5, t438, fma(-0.5, t437, fma(-0.5, t419, 0.5 * t420)));
+    let t447 = fma(0.5, t440, fma(-0.5, t439, fma(-0.5, t421, 0.5 * t422)));
     let t448 = p.m4 + t371;
     let t449 = t182 + t372;
     let t450 = t183 + t373;
@@ -2995,29 +3766,31 @@ pub fn state_matrices(
     let t458 = t198 + t381;
     let t459 = t199 + t382;
     let t460 = t200 + t383;
-    let t461 = (2.0 * t195 - 2.0 * t196 + 2.0 * t201 - 2.0 * t168 * t198) + t384;
-    let t462 = (dq1 * t176 - t159 * t178 + t160 * t180 - dq1 * t179 - t169 * t198
-        - t168 * t199) + t385;
-    let t463 = (t159 * t177 - t160 * t176 + t160 * t181 - dq1 * t180 - t170 * t198
-        - t168 * t200) + t386;
-    let t464 = (2.0 * t196 - 2.0 * t197 + 2.0 * t201 - 2.0 * t169 * t199) + t387;
-    let t465 = (t159 * t179 - t160 * t177 + dq1 * t178 - t159 * t181 - t170 * t199
-        - t169 * t200) + t388;
-    let t466 = (t159 * t186 + t160 * t187 + dq1 * t188 + t163 * t183 - t162 * t184)
-        + t390;
-    let t467 = (t159 * t187 + t160 * t189 + dq1 * t190 + t161 * t184 - t163 * t182)
-        + t391;
-    let t468 = (t159 * t188 + t160 * t190 + dq1 * t191 + t162 * t182 - t161 * t183)
-        + t392;
-    let t469 = (p.m4 * t161 - dq1 * t183 + t160 * t184) + t393;
-    let t470 = (p.m4 * t162 - t159 * t184 + dq1 * t182) + t394;
-    let t471 = (p.m4 * t163 - t160 * t182 + t159 * t183) + t395;
-    let t472 = t14 * t452 + t13 * t453 + t158 * t450 - t157 * t451;
-    let t473 = t14 * t453 + t13 * t455 + t156 * t451 - t158 * t449;
-    let t474 = t14 * t454 + t13 * t456 + t157 * t449 - t156 * t450;
-    let t475 = t156 * t448 + t13 * t451;
-    let t476 = t157 * t448 - t14 * t451;
-    let t477 = t158 * t448 - t13 * t449 + t14 * t450;
+    let t461 = fma(-2.0 * t168, t198, fma(2.0, t201, fma(-2.0, t196, 2.0 * t195)))
+        + t384;
+    let t46_f = fma(-dq1, t179, fma(t160, t180, fma(-t159, t178, dq1 * t176)));
+    let t462 = fma(-t168, t199, fma(-t169, t198, t46_f)) + t385;
+    let t47_f = fma(-dq1, t180, fma(t160, t181, fma(-t160, t176, t159 * t177)));
+    let t463 = fma(-t168, t200, fma(-t170, t198, t47_f)) + t386;
+    let t464 = fma(-2.0 * t169, t199, fma(2.0, t201, fma(-2.0, t197, 2.0 * t196)))
+        + t387;
+    let t48_f = fma(-t159, t181, fma(dq1, t178, fma(-t160, t177, t159 * t179)));
+    let t465 = fma(-t169, t200, fma(-t170, t199, t48_f)) + t388;
+    let t49_f = fma(t163, t183, fma(dq1, t188, fma(t160, t187, t159 * t186)));
+    let t466 = fma(-t162, t184, t49_f) + t390;
+    let t50_f = fma(t161, t184, fma(dq1, t190, fma(t160, t189, t159 * t187)));
+    let t467 = fma(-t163, t182, t50_f) + t391;
+    let t51_f = fma(t162, t182, fma(dq1, t191, fma(t160, t190, t159 * t188)));
+    let t468 = fma(-t161, t183, t51_f) + t392;
+    let t469 = fma(t160, t184, fma(-dq1, t183, p.m4 * t161)) + t393;
+    let t470 = fma(dq1, t182, fma(-t159, t184, p.m4 * t162)) + t394;
+    let t471 = fma(t159, t183, fma(-t160, t182, p.m4 * t163)) + t395;
+    let t472 = fma(-t157, t451, fma(t158, t450, fma(t13, t453, t14 * t452)));
+    let t473 = fma(-t158, t449, fma(t156, t451, fma(t13, t455, t14 * t453)));
+    let t474 = fma(-t156, t450, fma(t157, t449, fma(t13, t456, t14 * t454)));
+    let t475 = fma(t13, t451, t156 * t448);
+    let t476 = fma(-t14, t451, t157 * t448);
+    let t477 = fma(t14, t450, fma(-t13, t449, t158 * t448));
     let t478 = t14 * t461;
     let t479 = t13 * t462;
     let t480 = t14 * t462;
@@ -3048,14 +3821,17 @@ pub fn state_matrices(
     let t505 = t14 * t471;
     let t506 = t14 * t470;
     let t507 = t13 * t469;
-    let t508 = t70 * t454 + t71 * t456 + t164 * t457 + t166 * t449 - t165 * t450
-        + 0.5 * t482 + 0.5 * t483 + 0.5 * t488 - 0.5 * t489 + 0.5 * t496 - 0.5 * t497
-        + 0.5 * t502 - 0.5 * t503;
-    let t509 = t165 * t448 - t164 * t450 + t71 * t451 + 0.5 * t490 + 0.5 * t504;
-    let t510 = t166 * t448 - t70 * t451 + t164 * t449 - 0.5 * t491 - 0.5 * t505;
-    let t511 = 0.5 * t490 - 0.5 * t504;
-    let t512 = 0.5 * t505 - 0.5 * t491;
-    let t513 = 0.5 * t493 - 0.5 * t492 - 0.5 * t506 + 0.5 * t507;
+    let t52_f = fma(t166, t449, fma(t164, t457, fma(t71, t456, t70 * t454)));
+    let t53_f = fma(0.5, t483, fma(0.5, t482, fma(-t165, t450, t52_f)));
+    let t54_f = fma(0.5, t496, fma(-0.5, t489, fma(0.5, t488, t53_f)));
+    let t508 = fma(-0.5, t503, fma(0.5, t502, fma(-0.5, t497, t54_f)));
+    let t55_f = fma(0.5, t490, fma(t71, t451, fma(-t164, t450, t165 * t448)));
+    let t509 = fma(0.5, t504, t55_f);
+    let t56_f = fma(-0.5, t491, fma(t164, t449, fma(-t70, t451, t166 * t448)));
+    let t510 = fma(-0.5, t505, t56_f);
+    let t511 = fma(-0.5, t504, 0.5 * t490);
+    let t512 = fma(-0.5, t491, 0.5 * t505);
+    let t513 = fma(0.5, t507, fma(-0.5, t506, fma(-0.5, t492, 0.5 * t493)));
     let t514 = p.m3 + t448;
     let t515 = t136 + t449;
     let t516 = t137 + t450;
@@ -3069,29 +3845,31 @@ pub fn state_matrices(
     let t524 = t152 + t458;
     let t525 = t153 + t459;
     let t526 = t154 + t460;
-    let t527 = (2.0 * t149 - 2.0 * t150 + 2.0 * t155 - 2.0 * t122 * t152) + t461;
-    let t528 = (dq1 * t130 - t113 * t132 + t114 * t134 - dq1 * t133 - t123 * t152
-        - t122 * t153) + t462;
-    let t529 = (t113 * t131 - t114 * t130 + t114 * t135 - dq1 * t134 - t124 * t152
-        - t122 * t154) + t463;
-    let t530 = (2.0 * t150 - 2.0 * t151 + 2.0 * t155 - 2.0 * t123 * t153) + t464;
-    let t531 = (t113 * t133 - t114 * t131 + dq1 * t132 - t113 * t135 - t124 * t153
-        - t123 * t154) + t465;
-    let t532 = (t113 * t140 + t114 * t141 + dq1 * t142 + t117 * t137 - t116 * t138)
-        + t466;
-    let t533 = (t113 * t141 + t114 * t143 + dq1 * t144 + t115 * t138 - t117 * t136)
-        + t467;
-    let t534 = (t113 * t142 + t114 * t144 + dq1 * t145 + t116 * t136 - t115 * t137)
-        + t468;
-    let t535 = (p.m3 * t115 - dq1 * t137 + t114 * t138) + t469;
-    let t536 = (p.m3 * t116 - t113 * t138 + dq1 * t136) + t470;
-    let t537 = (p.m3 * t117 - t114 * t136 + t113 * t137) + t471;
-    let t538 = t14 * t518 + t13 * t519 + t112 * t516 - t111 * t517;
-    let t539 = t14 * t519 + t13 * t521 + t110 * t517 - t112 * t515;
-    let t540 = t14 * t520 + t13 * t522 + t111 * t515 - t110 * t516;
-    let t541 = t110 * t514 + t13 * t517;
-    let t542 = t111 * t514 - t14 * t517;
-    let t543 = t112 * t514 - t13 * t515 + t14 * t516;
+    let t527 = fma(-2.0 * t122, t152, fma(2.0, t155, fma(-2.0, t150, 2.0 * t149)))
+        + t461;
+    let t57_f = fma(-dq1, t133, fma(t114, t134, fma(-t113, t132, dq1 * t130)));
+    let t528 = fma(-t122, t153, fma(-t123, t152, t57_f)) + t462;
+    let t58_f = fma(-dq1, t134, fma(t114, t135, fma(-t114, t130, t113 * t131)));
+    let t529 = fma(-t122, t154, fma(-t124, t152, t58_f)) + t463;
+    let t530 = fma(-2.0 * t123, t153, fma(2.0, t155, fma(-2.0, t151, 2.0 * t150)))
+        + t464;
+    let t59_f = fma(-t113, t135, fma(dq1, t132, fma(-t114, t131, t113 * t133)));
+    let t531 = fma(-t123, t154, fma(-t124, t153, t59_f)) + t465;
+    let t60_f = fma(t117, t137, fma(dq1, t142, fma(t114, t141, t113 * t140)));
+    let t532 = fma(-t116, t138, t60_f) + t466;
+    let t61_f = fma(t115, t138, fma(dq1, t144, fma(t114, t143, t113 * t141)));
+    let t533 = fma(-t117, t136, t61_f) + t467;
+    let t62_f = fma(t116, t136, fma(dq1, t145, fma(t114, t144, t113 * t142)));
+    let t534 = fma(-t115, t137, t62_f) + t468;
+    let t535 = fma(t114, t138, fma(-dq1, t137, p.m3 * t115)) + t469;
+    let t536 = fma(dq1, t136, fma(-t113, t138, p.m3 * t116)) + t470;
+    let t537 = fma(t113, t137, fma(-t114, t136, p.m3 * t117)) + t471;
+    let t538 = fma(-t111, t517, fma(t112, t516, fma(t13, t519, t14 * t518)));
+    let t539 = fma(-t112, t515, fma(t110, t517, fma(t13, t521, t14 * t519)));
+    let t540 = fma(-t110, t516, fma(t111, t515, fma(t13, t522, t14 * t520)));
+    let t541 = fma(t13, t517, t110 * t514);
+    let t542 = fma(-t14, t517, t111 * t514);
+    let t543 = fma(t14, t516, fma(-t13, t515, t112 * t514));
     let t544 = t14 * t527;
     let t545 = t13 * t528;
     let t546 = t14 * t528;
@@ -3118,11 +3896,12 @@ pub fn state_matrices(
     let t567 = t111 * t535;
     let t568 = t13 * t537;
     let t569 = t14 * t537;
-    let t570 = t70 * t520 + t71 * t522 + t118 * t523 + t120 * t515 - t119 * t516
-        + 0.5 * t548 + 0.5 * t549 + 0.5 * t554 - 0.5 * t555 + 0.5 * t560 - 0.5 * t561
-        + 0.5 * t566 - 0.5 * t567;
-    let t571 = 0.5 * t556 - 0.5 * t568;
-    let t572 = 0.5 * t569 - 0.5 * t557;
+    let t63_f = fma(t120, t515, fma(t118, t523, fma(t71, t522, t70 * t520)));
+    let t64_f = fma(0.5, t549, fma(0.5, t548, fma(-t119, t516, t63_f)));
+    let t65_f = fma(0.5, t560, fma(-0.5, t555, fma(0.5, t554, t64_f)));
+    let t570 = fma(-0.5, t567, fma(0.5, t566, fma(-0.5, t561, t65_f)));
+    let t571 = fma(-0.5, t568, 0.5 * t556);
+    let t572 = fma(-0.5, t557, 0.5 * t569);
     let t573 = p.m2 + t514;
     let t574 = t90 + t515;
     let t575 = t91 + t516;
@@ -3132,88 +3911,95 @@ pub fn state_matrices(
     let t579 = t98 + t522;
     let t580 = t99 + t523;
     let t581 = t108 + t526;
-    let t582 = (dq1 * t84 - t66 * t86 + t67 * t88 - dq1 * t87 - t77 * t106 - t76 * t107)
-        + t528;
-    let t583 = (t66 * t96 + t67 * t98 + dq1 * t99 + t69 * t90 - t68 * t91) + t534;
-    let t584 = (t66 * t91 - t67 * t90) + t537;
-    let t585 = t14 * (t94 + t518) + t13 * t577 - t65 * t576;
-    let t586 = t14 * t577 + t13 * (t97 + t521) + t64 * t576;
-    let t587 = t14 * t578 + t13 * t579 + t65 * t574 - t64 * t575;
-    let t588 = t64 * t573 + t13 * t576;
-    let t589 = t65 * t573 - t14 * t576;
-    let t590 = t14
-        * ((t66 * t85 - t67 * t84 + t67 * t89 - dq1 * t88 - t78 * t106 - t76 * t108)
-            + t529);
-    let t591 = t13
-        * ((t66 * t87 - t67 * t85 + dq1 * t86 - t66 * t89 - t78 * t107 - t77 * t108)
-            + t531);
+    let t66_f = fma(-dq1, t87, fma(t67, t88, fma(-t66, t86, dq1 * t84)));
+    let t582 = fma(-t76, t107, fma(-t77, t106, t66_f)) + t528;
+    let t67_f = fma(t69, t90, fma(dq1, t99, fma(t67, t98, t66 * t96)));
+    let t583 = fma(-t68, t91, t67_f) + t534;
+    let t584 = fma(-t67, t90, t66 * t91) + t537;
+    let t585 = fma(-t65, t576, fma(t13, t577, t14 * (t94 + t518)));
+    let t586 = fma(t64, t576, fma(t13, t97 + t521, t14 * t577));
+    let t587 = fma(-t64, t575, fma(t65, t574, fma(t13, t579, t14 * t578)));
+    let t588 = fma(t13, t576, t64 * t573);
+    let t589 = fma(-t14, t576, t65 * t573);
+    let t68_f = fma(-dq1, t88, fma(t67, t89, fma(-t67, t84, t66 * t85)));
+    let t590 = t14 * (fma(-t76, t108, fma(-t78, t106, t68_f)) + t529);
+    let t69_f = fma(-t66, t89, fma(dq1, t86, fma(-t67, t85, t66 * t87)));
+    let t591 = t13 * (fma(-t77, t108, fma(-t78, t107, t69_f)) + t531);
     let t592 = t65 * (t106 + t524);
     let t593 = t64 * (t107 + t525);
-    let t594 = t14 * ((t66 * t95 + t67 * t97 + dq1 * t98 + t68 * t92) + t533);
-    let t595 = t13 * ((t66 * t94 + t67 * t95 + dq1 * t96 - t69 * t92) + t532);
-    let t596 = t64 * ((p.m2 * t69 - t66 * t92 + dq1 * t90) + t536);
-    let t597 = t65 * ((p.m2 * t68 - dq1 * t91 + t67 * t92) + t535);
-    let t598 = t70 * t578 + t71 * t579 + t72 * t580 + t74 * t574 - t73 * t575
-        + 0.5 * t590 + 0.5 * t591 + 0.5 * t592 - 0.5 * t593 + 0.5 * t594 - 0.5 * t595
-        + 0.5 * t596 - 0.5 * t597;
-    let t599 = (p.i1zz + p.m1 * (t61 * t61 + t62 * t62 + t63 * t63) - t63 * (p.m1 * t63))
-        + t580;
+    let t594 = t14 * (fma(t68, t92, fma(dq1, t98, fma(t67, t97, t66 * t95))) + t533);
+    let t595 = t13 * (fma(-t69, t92, fma(dq1, t96, fma(t67, t95, t66 * t94))) + t532);
+    let t596 = t64 * (fma(dq1, t90, fma(-t66, t92, p.m2 * t69)) + t536);
+    let t597 = t65 * (fma(t67, t92, fma(-dq1, t91, p.m2 * t68)) + t535);
+    let t70_f = fma(t74, t574, fma(t72, t580, fma(t71, t579, t70 * t578)));
+    let t71_f = fma(0.5, t591, fma(0.5, t590, fma(-t73, t575, t70_f)));
+    let t72_f = fma(0.5, t594, fma(-0.5, t593, fma(0.5, t592, t71_f)));
+    let t598 = fma(-0.5, t597, fma(0.5, t596, fma(-0.5, t595, t72_f)));
+    let t599 = fma(
+        -t63,
+        p.m1 * t63,
+        fma(p.m1, fma(t63, t63, fma(t62, t62, t61 * t61)), p.i1zz),
+    ) + t580;
     let t600 = 0.5
-        * (2.0 * p.m1 * (t61 * (-dq1 * t62) + t62 * (dq1 * t61))
-            + ((2.0 * t105 - 2.0 * t103 + 2.0 * t109 - 2.0 * t78 * t108)
-                + ((2.0 * t151 - 2.0 * t149 + 2.0 * t155 - 2.0 * t124 * t154)
-                    + ((2.0 * t197 - 2.0 * t195 + 2.0 * t201 - 2.0 * t170 * t200)
-                        + t389))));
+        * fma(
+            2.0 * p.m1,
+            fma(t62, dq1 * t61, t61 * (-dq1 * t62)),
+            fma(-2.0 * t78, t108, fma(2.0, t109, fma(-2.0, t103, 2.0 * t105)))
+                + (fma(-2.0 * t124, t154, fma(2.0, t155, fma(-2.0, t149, 2.0 * t151)))
+                    + (fma(
+                        -2.0 * t170,
+                        t200,
+                        fma(2.0, t201, fma(-2.0, t195, 2.0 * t197)),
+                    ) + t389)),
+        );
     let t601 = t14 * t538;
     let t602 = t13 * t539;
     let t603 = t14 * t472;
     let t604 = t13 * t473;
-    let t605 = t14
-        * (t70 * t452 + t71 * t453 + t164 * t454 + t167 * t450 - t166 * t451 + 0.5 * t478
-            + 0.5 * t479 + 0.5 * t484 - 0.5 * t485 + 0.5 * t494 + 0.5 * t498
-            - 0.5 * t499);
-    let t606 = t13
-        * (t70 * t453 + t71 * t455 + t164 * t456 + t165 * t451 - t167 * t449 + 0.5 * t480
-            + 0.5 * t481 + 0.5 * t486 - 0.5 * t487 - 0.5 * t495 + 0.5 * t500
-            - 0.5 * t501);
+    let t73_f = fma(t167, t450, fma(t164, t454, fma(t71, t453, t70 * t452)));
+    let t74_f = fma(0.5, t479, fma(0.5, t478, fma(-t166, t451, t73_f)));
+    let t75_f = fma(0.5, t494, fma(-0.5, t485, fma(0.5, t484, t74_f)));
+    let t605 = t14 * fma(-0.5, t499, fma(0.5, t498, t75_f));
+    let t76_f = fma(t165, t451, fma(t164, t456, fma(t71, t455, t70 * t453)));
+    let t77_f = fma(0.5, t481, fma(0.5, t480, fma(-t167, t449, t76_f)));
+    let t78_f = fma(-0.5, t495, fma(-0.5, t487, fma(0.5, t486, t77_f)));
+    let t606 = t13 * fma(-0.5, t501, fma(0.5, t500, t78_f));
     let t607 = t14 * t396;
     let t608 = t13 * t397;
-    let t609 = t14
-        * (t211 * t375 + t212 * t376 + t213 * t377 + t216 * t373 - t215 * t374
-            + 0.5 * t402 + 0.5 * t403 + 0.5 * t404 + 0.5 * t411 - 0.5 * t412 + 0.5 * t423
-            - 0.5 * t424 + 0.5 * t429 - 0.5 * t430);
-    let t610 = t13
-        * (t211 * t376 + t212 * t378 + t213 * t379 + t214 * t374 - t216 * t372
-            + 0.5 * t405 + 0.5 * t406 + 0.5 * t407 + 0.5 * t413 - 0.5 * t414 + 0.5 * t425
-            - 0.5 * t426 + 0.5 * t431 - 0.5 * t432);
+    let t79_f = fma(t216, t373, fma(t213, t377, fma(t212, t376, t211 * t375)));
+    let t80_f = fma(0.5, t403, fma(0.5, t402, fma(-t215, t374, t79_f)));
+    let t81_f = fma(-0.5, t412, fma(0.5, t411, fma(0.5, t404, t80_f)));
+    let t82_f = fma(0.5, t429, fma(-0.5, t424, fma(0.5, t423, t81_f)));
+    let t609 = t14 * fma(-0.5, t430, t82_f);
+    let t83_f = fma(t214, t374, fma(t213, t379, fma(t212, t378, t211 * t376)));
+    let t84_f = fma(0.5, t406, fma(0.5, t405, fma(-t216, t372, t83_f)));
+    let t85_f = fma(-0.5, t414, fma(0.5, t413, fma(0.5, t407, t84_f)));
+    let t86_f = fma(0.5, t431, fma(-0.5, t426, fma(0.5, t425, t85_f)));
+    let t610 = t13 * fma(-0.5, t432, t86_f);
     let t611 = t14 * t314;
     let t612 = t13 * t315;
     let t613 = t14 * t359;
     let t614 = t13 * t360;
     let t615 = t70 * t538;
     let t616 = t71 * t539;
-    let t617 = t14
-        * (0.5 * t544 + 0.5 * t545 + 0.5 * t550 - 0.5 * t551 - 0.5 * t558 - 0.5 * t562
-            + 0.5 * t563);
-    let t618 = t13
-        * (0.5 * t546 + 0.5 * t547 + 0.5 * t552 - 0.5 * t553 + 0.5 * t559 - 0.5 * t564
-            + 0.5 * t565);
+    let t87_f = fma(-0.5, t551, fma(0.5, t550, fma(0.5, t545, 0.5 * t544)));
+    let t617 = t14 * fma(0.5, t563, fma(-0.5, t562, fma(-0.5, t558, t87_f)));
+    let t88_f = fma(-0.5, t553, fma(0.5, t552, fma(0.5, t547, 0.5 * t546)));
+    let t618 = t13 * fma(0.5, t565, fma(-0.5, t564, fma(0.5, t559, t88_f)));
     let t619 = t70 * t472;
     let t620 = t71 * t473;
-    let t621 = t14
-        * (0.5 * t478 + 0.5 * t479 + 0.5 * t484 - 0.5 * t485 - 0.5 * t494 - 0.5 * t498
-            + 0.5 * t499);
-    let t622 = t13
-        * (0.5 * t480 + 0.5 * t481 + 0.5 * t486 - 0.5 * t487 + 0.5 * t495 - 0.5 * t500
-            + 0.5 * t501);
+    let t89_f = fma(-0.5, t485, fma(0.5, t484, fma(0.5, t479, 0.5 * t478)));
+    let t621 = t14 * fma(0.5, t499, fma(-0.5, t498, fma(-0.5, t494, t89_f)));
+    let t90_f = fma(-0.5, t487, fma(0.5, t486, fma(0.5, t481, 0.5 * t480)));
+    let t622 = t13 * fma(0.5, t501, fma(-0.5, t500, fma(0.5, t495, t90_f)));
     let t623 = t70 * t396;
     let t624 = t71 * t397;
-    let t625 = t14
-        * (0.5 * t402 + 0.5 * t403 + 0.5 * t404 + 0.5 * t411 - 0.5 * t412 - 0.5 * t423
-            + 0.5 * t424 - 0.5 * t429 + 0.5 * t430);
-    let t626 = t13
-        * (0.5 * t405 + 0.5 * t406 + 0.5 * t407 + 0.5 * t413 - 0.5 * t414 - 0.5 * t425
-            + 0.5 * t426 - 0.5 * t431 + 0.5 * t432);
+    let t91_f = fma(0.5, t411, fma(0.5, t404, fma(0.5, t403, 0.5 * t402)));
+    let t92_f = fma(0.5, t424, fma(-0.5, t423, fma(-0.5, t412, t91_f)));
+    let t625 = t14 * fma(0.5, t430, fma(-0.5, t429, t92_f));
+    let t93_f = fma(0.5, t413, fma(0.5, t407, fma(0.5, t406, 0.5 * t405)));
+    let t94_f = fma(0.5, t426, fma(-0.5, t425, fma(-0.5, t414, t93_f)));
+    let t626 = t13 * fma(0.5, t432, fma(-0.5, t431, t94_f));
     let t627 = t70 * t314;
     let t628 = t71 * t315;
     let t629 = t14 * t365;
@@ -3224,202 +4010,387 @@ pub fn state_matrices(
     let t634 = t474 * t631;
     let t635 = t398 * t631;
     let t636 = t316 * t631;
-    let t637 = t14 * t585 + t13 * t586 + t64 * t588 + t65 * t589 - t599 * t632 * t632;
+    let t95_f = fma(t65, t589, fma(t64, t588, fma(t13, t586, t14 * t585)));
+    let t637 = fma(-t599 * t632, t632, t95_f);
     let t638 = 1.0 / t637;
-    let t639 = t638 * (t601 + t602 + t64 * t541 + t65 * t542 - t599 * t632 * t633);
-    let t640 = t638 * (t603 + t604 + t64 * t475 + t65 * t476 - t599 * t632 * t634);
-    let t641 = t638 * (t607 + t608 + t64 * t399 + t65 * t400 - t599 * t632 * t635);
-    let t642 = t638 * (t611 + t612 + t64 * t317 + t65 * t318 - t599 * t632 * t636);
-    let t643 = t601 + t602 + t110 * t541 + t111 * t542 + t112 * t543 - t599 * t633 * t633
-        - t637 * t639 * t639;
+    let t639 = t638
+        * fma(-t599 * t632, t633, fma(t65, t542, fma(t64, t541, t601 + t602)));
+    let t640 = t638
+        * fma(-t599 * t632, t634, fma(t65, t476, fma(t64, t475, t603 + t604)));
+    let t641 = t638
+        * fma(-t599 * t632, t635, fma(t65, t400, fma(t64, t399, t607 + t608)));
+    let t642 = t638
+        * fma(-t599 * t632, t636, fma(t65, t318, fma(t64, t317, t611 + t612)));
+    let t96_f = fma(t112, t543, fma(t111, t542, fma(t110, t541, t601 + t602)));
+    let t643 = fma(-t637 * t639, t639, fma(-t599 * t633, t633, t96_f));
     let t644 = 1.0 / t643;
-    let t645 = t644
-        * (t603 + t604 + t110 * t475 + t111 * t476 + t112 * t477 - t599 * t633 * t634
-            - t637 * t639 * t640);
-    let t646 = t644
-        * (t607 + t608 + t110 * t399 + t111 * t400 + t112 * t401 - t599 * t633 * t635
-            - t637 * t639 * t641);
-    let t647 = t644
-        * (t611 + t612 + t110 * t317 + t111 * t318 + t112 * t319 - t599 * t633 * t636
-            - t637 * t639 * t642);
-    let t648 = t603 + t604 + t156 * t475 + t157 * t476 + t158 * t477 - t599 * t634 * t634
-        - t637 * t640 * t640 - t643 * t645 * t645;
+    let t97_f = fma(t112, t477, fma(t111, t476, fma(t110, t475, t603 + t604)));
+    let t645 = t644 * fma(-t637 * t639, t640, fma(-t599 * t633, t634, t97_f));
+    let t98_f = fma(t112, t401, fma(t111, t400, fma(t110, t399, t607 + t608)));
+    let t646 = t644 * fma(-t637 * t639, t641, fma(-t599 * t633, t635, t98_f));
+    let t99_f = fma(t112, t319, fma(t111, t318, fma(t110, t317, t611 + t612)));
+    let t647 = t644 * fma(-t637 * t639, t642, fma(-t599 * t633, t636, t99_f));
+    let t100_f = fma(t158, t477, fma(t157, t476, fma(t156, t475, t603 + t604)));
+    let t648 = fma(
+        -t643 * t645,
+        t645,
+        fma(-t637 * t640, t640, fma(-t599 * t634, t634, t100_f)),
+    );
     let t649 = 1.0 / t648;
+    let t101_f = fma(t158, t401, fma(t157, t400, fma(t156, t399, t607 + t608)));
     let t650 = t649
-        * (t607 + t608 + t156 * t399 + t157 * t400 + t158 * t401 - t599 * t634 * t635
-            - t637 * t640 * t641 - t643 * t645 * t646);
+        * fma(
+            -t643 * t645,
+            t646,
+            fma(-t637 * t640, t641, fma(-t599 * t634, t635, t101_f)),
+        );
+    let t102_f = fma(t158, t319, fma(t157, t318, fma(t156, t317, t611 + t612)));
     let t651 = t649
-        * (t611 + t612 + t156 * t317 + t157 * t318 + t158 * t319 - t599 * t634 * t636
-            - t637 * t640 * t642 - t643 * t645 * t647);
-    let t652 = t33 * t396 + t36 * t397 + t39 * t398 + t202 * t399 + t203 * t400
-        + t204 * t401 - t599 * t635 * t635 - t637 * t641 * t641 - t643 * t646 * t646
-        - t648 * t650 * t650;
+        * fma(
+            -t643 * t645,
+            t647,
+            fma(-t637 * t640, t642, fma(-t599 * t634, t636, t102_f)),
+        );
+    let t103_f = fma(t202, t399, fma(t39, t398, fma(t36, t397, t33 * t396)));
+    let t104_f = fma(-t599 * t635, t635, fma(t204, t401, fma(t203, t400, t103_f)));
+    let t652 = fma(
+        -t648 * t650,
+        t650,
+        fma(-t643 * t646, t646, fma(-t637 * t641, t641, t104_f)),
+    );
     let t653 = 1.0 / t652;
+    let t105_f = fma(t202, t317, fma(t39, t316, fma(t36, t315, t33 * t314)));
+    let t106_f = fma(-t599 * t635, t636, fma(t204, t319, fma(t203, t318, t105_f)));
     let t654 = t653
-        * (t33 * t314 + t36 * t315 + t39 * t316 + t202 * t317 + t203 * t318 + t204 * t319
-            - t599 * t635 * t636 - t637 * t641 * t642 - t643 * t646 * t647
-            - t648 * t650 * t651);
+        * fma(
+            -t648 * t650,
+            t651,
+            fma(-t643 * t646, t647, fma(-t637 * t641, t642, t106_f)),
+        );
+    let t107_f = fma(
+        -t637 * t642,
+        t642,
+        fma(-t599 * t636, t636, fma(p.m6, t11 + t12, p.i6xx)),
+    );
     let t655 = 1.0
-        / (p.i6xx + p.m6 * (t11 + t12) - t599 * t636 * t636 - t637 * t642 * t642
-            - t643 * t647 * t647 - t648 * t651 * t651 - t652 * t654 * t654);
+        / fma(
+            -t652 * t654,
+            t654,
+            fma(-t648 * t651, t651, fma(-t643 * t647, t647, t107_f)),
+        );
     let t656 = -t632;
-    let t657 = -t633 - t639 * t656;
+    let t657 = fma(-t639, t656, -t633);
     let t658 = -t639;
-    let t659 = -t634 - t640 * t656 - t645 * t657;
-    let t660 = -t640 - t645 * t658;
+    let t659 = fma(-t645, t657, fma(-t640, t656, -t634));
+    let t660 = fma(-t645, t658, -t640);
     let t661 = -t645;
-    let t662 = -t635 - t641 * t656 - t646 * t657 - t650 * t659;
-    let t663 = -t641 - t646 * t658 - t650 * t660;
-    let t664 = -t646 - t650 * t661;
+    let t662 = fma(-t650, t659, fma(-t646, t657, fma(-t641, t656, -t635)));
+    let t663 = fma(-t650, t660, fma(-t646, t658, -t641));
+    let t664 = fma(-t650, t661, -t646);
     let t665 = -t650;
-    let t666 = -t636 - t642 * t656 - t647 * t657 - t651 * t659 - t654 * t662;
-    let t667 = -t642 - t647 * t658 - t651 * t660 - t654 * t663;
-    let t668 = -t647 - t651 * t661 - t654 * t664;
-    let t669 = -t651 - t654 * t665;
+    let t108_f = fma(-t651, t659, fma(-t647, t657, fma(-t642, t656, -t636)));
+    let t666 = fma(-t654, t662, t108_f);
+    let t667 = fma(-t654, t663, fma(-t651, t660, fma(-t647, t658, -t642)));
+    let t668 = fma(-t654, t664, fma(-t651, t661, -t647));
+    let t669 = fma(-t654, t665, -t651);
     let t670 = -t654;
-    let t671 = t638 * t656 + t644 * t657 * t658 + t649 * t659 * t660 + t653 * t662 * t663
-        + t655 * t666 * t667;
-    let t672 = t644 * t657 + t649 * t659 * t661 + t653 * t662 * t664
-        + t655 * t666 * t668;
-    let t673 = t649 * t659 + t653 * t662 * t665 + t655 * t666 * t669;
-    let t674 = t653 * t662 + t655 * t666 * t670;
+    let t109_f = fma(
+        t653 * t662,
+        t663,
+        fma(t649 * t659, t660, fma(t644 * t657, t658, t638 * t656)),
+    );
+    let t671 = fma(t655 * t666, t667, t109_f);
+    let t672 = fma(
+        t655 * t666,
+        t668,
+        fma(t653 * t662, t664, fma(t649 * t659, t661, t644 * t657)),
+    );
+    let t673 = fma(t655 * t666, t669, fma(t653 * t662, t665, t649 * t659));
+    let t674 = fma(t655 * t666, t670, t653 * t662);
     let t675 = t655 * t666;
-    let t676 = t644 * t658 + t649 * t660 * t661 + t653 * t663 * t664
-        + t655 * t667 * t668;
-    let t677 = t649 * t660 + t653 * t663 * t665 + t655 * t667 * t669;
-    let t678 = t653 * t663 + t655 * t667 * t670;
+    let t676 = fma(
+        t655 * t667,
+        t668,
+        fma(t653 * t663, t664, fma(t649 * t660, t661, t644 * t658)),
+    );
+    let t677 = fma(t655 * t667, t669, fma(t653 * t663, t665, t649 * t660));
+    let t678 = fma(t655 * t667, t670, t653 * t663);
     let t679 = t655 * t667;
-    let t680 = t649 * t661 + t653 * t664 * t665 + t655 * t668 * t669;
-    let t681 = t653 * t664 + t655 * t668 * t670;
+    let t680 = fma(t655 * t668, t669, fma(t653 * t664, t665, t649 * t661));
+    let t681 = fma(t655 * t668, t670, t653 * t664);
     let t682 = t655 * t668;
-    let t683 = t653 * t665 + t655 * t669 * t670;
+    let t683 = fma(t655 * t669, t670, t653 * t665);
     let t684 = t655 * t669;
     let t685 = t655 * t670;
-    let t686 = (0.5 * t590 + 0.5 * t591 + 0.5 * t592 - 0.5 * t593 - 0.5 * t594
-        + 0.5 * t595 - 0.5 * t596 + 0.5 * t597) - t600 * t632;
-    let t687 = (0.5 * t548 + 0.5 * t549 + 0.5 * t554 - 0.5 * t555 - 0.5 * t560
-        + 0.5 * t561 - 0.5 * t566 + 0.5 * t567) - t600 * t633 - t639 * t686;
-    let t688 = (0.5 * t482 + 0.5 * t483 + 0.5 * t488 - 0.5 * t489 - 0.5 * t496
-        + 0.5 * t497 - 0.5 * t502 + 0.5 * t503) - t600 * t634 - t640 * t686
-        - t645 * t687;
-    let t689 = (0.5 * t408 + 0.5 * t409 + 0.5 * t410 + 0.5 * t415 - 0.5 * t416
-        - 0.5 * t427 + 0.5 * t428 - 0.5 * t433 + 0.5 * t434) - t600 * t635 - t641 * t686
-        - t646 * t687 - t650 * t688;
-    let t690 = t655
-        * (t367 - t600 * t636 - t642 * t686 - t647 * t687 - t651 * t688 - t654 * t689);
-    let t691 = t653 * t689 - t654 * t690;
-    let t692 = t649 * t688 - t650 * t691 - t651 * t690;
-    let t693 = t644 * t687 - t645 * t692 - t646 * t691 - t647 * t690;
-    let t694 = t638 * t686 - t639 * t693 - t640 * t692 - t641 * t691 - t642 * t690;
-    let t695 = t70 * t585 + t71 * t586 + t72 * t587 + t73 * t588 + t74 * t589
-        + t75 * (t14 * t575 - t13 * t574)
-        + t14
-            * (0.5 * t14
-                * ((2.0 * t103 - 2.0 * t104 + 2.0 * t109 - 2.0 * t76 * t106) + t527)
-                + 0.5 * t13 * t582 - 0.5 * t65 * t581 - 0.5 * t13 * t583
-                - 0.5 * t65 * t584)
-        + t13
-            * (0.5 * t14 * t582
-                + 0.5 * t13
-                    * ((2.0 * t104 - 2.0 * t105 + 2.0 * t109 - 2.0 * t77 * t107) + t530)
-                + 0.5 * t64 * t581 + 0.5 * t14 * t583 + 0.5 * t64 * t584)
-        + t64 * (0.5 * t13 * t581 - 0.5 * t13 * t584)
-        + t65 * (0.5 * t14 * t584 - 0.5 * t14 * t581) - t598 * t632;
-    let t696 = t615 + t616 + t72 * t540 + t73 * t541 + t74 * t542 + t75 * t543 + t617
-        + t618 + t64 * t571 + t65 * t572 - t598 * t633 - t639 * t695;
-    let t697 = t619 + t620 + t72 * t474 + t73 * t475 + t74 * t476 + t75 * t477 + t621
-        + t622 + t64 * t511 + t65 * t512 - t598 * t634 - t640 * t695 - t645 * t696;
-    let t698 = t623 + t624 + t72 * t398 + t73 * t399 + t74 * t400 + t75 * t401 + t625
-        + t626 + t64 * t445 + t65 * t446 - t598 * t635 - t641 * t695 - t646 * t696
-        - t650 * t697;
-    let t699 = t655
-        * (t627 + t628 + t72 * t316 + t73 * t317 + t74 * t318 + t75 * t319 + t629 + t630
-            + t64 * t368 + t65 * t369 - t598 * t636 - t642 * t695 - t647 * t696
-            - t651 * t697 - t654 * t698);
-    let t700 = t653 * t698 - t654 * t699;
-    let t701 = t649 * t697 - t650 * t700 - t651 * t699;
-    let t702 = t644 * t696 - t645 * t701 - t646 * t700 - t647 * t699;
-    let t703 = t638 * t695 - t639 * t702 - t640 * t701 - t641 * t700 - t642 * t699;
-    let t704 = t14
-        * (t70 * t518 + t71 * t519 + t118 * t520 + t121 * t516 - t120 * t517 + 0.5 * t544
-            + 0.5 * t545 + 0.5 * t550 - 0.5 * t551 + 0.5 * t558 + 0.5 * t562
-            - 0.5 * t563)
-        + t13
-            * (t70 * t519 + t71 * t521 + t118 * t522 + t119 * t517 - t121 * t515
-                + 0.5 * t546 + 0.5 * t547 + 0.5 * t552 - 0.5 * t553 - 0.5 * t559
-                + 0.5 * t564 - 0.5 * t565)
-        + t64 * (t119 * t514 - t118 * t516 + t71 * t517 + 0.5 * t556 + 0.5 * t568)
-        + t65 * (t120 * t514 - t70 * t517 + t118 * t515 - 0.5 * t557 - 0.5 * t569)
-        - t570 * t632;
-    let t705 = t615 + t616 + t617 + t618 + t118 * t540 + t119 * t541 + t120 * t542
-        + t121 * t543 + t110 * t571 + t111 * t572
-        + t112
-            * (0.5 * t14 * t525 - 0.5 * t13 * t524 - 0.5 * t14 * t536 + 0.5 * t13 * t535)
-        - t570 * t633 - t639 * t704;
-    let t706 = t619 + t620 + t621 + t622 + t118 * t474 + t119 * t475 + t120 * t476
-        + t121 * t477 + t110 * t511 + t111 * t512 + t112 * t513 - t570 * t634
-        - t640 * t704 - t645 * t705;
-    let t707 = t623 + t624 + t625 + t626 + t118 * t398 + t119 * t399 + t120 * t400
-        + t121 * t401 + t110 * t445 + t111 * t446 + t112 * t447 - t570 * t635
-        - t641 * t704 - t646 * t705 - t650 * t706;
-    let t708 = t655
-        * (t627 + t628 + t629 + t630 + t118 * t316 + t119 * t317 + t120 * t318
-            + t121 * t319 + t110 * t368 + t111 * t369 + t112 * t370 - t570 * t636
-            - t642 * t704 - t647 * t705 - t651 * t706 - t654 * t707);
-    let t709 = t653 * t707 - t654 * t708;
-    let t710 = t649 * t706 - t650 * t709 - t651 * t708;
-    let t711 = t644 * t705 - t645 * t710 - t646 * t709 - t647 * t708;
-    let t712 = t638 * t704 - t639 * t711 - t640 * t710 - t641 * t709 - t642 * t708;
-    let t713 = t605 + t606 + t64 * t509 + t65 * t510 - t508 * t632;
-    let t714 = t605 + t606 + t110 * t509 + t111 * t510
-        + t112
-            * (t167 * t448 - t71 * t449 + t70 * t450 - 0.5 * t492 + 0.5 * t493
-                + 0.5 * t506 - 0.5 * t507) - t508 * t633 - t639 * t713;
-    let t715 = t619 + t620 + t621 + t622 + t164 * t474 + t165 * t475 + t166 * t476
-        + t167 * t477 + t156 * t511 + t157 * t512 + t158 * t513 - t508 * t634
-        - t640 * t713 - t645 * t714;
-    let t716 = t623 + t624 + t625 + t626 + t164 * t398 + t165 * t399 + t166 * t400
-        + t167 * t401 + t156 * t445 + t157 * t446 + t158 * t447 - t508 * t635
-        - t641 * t713 - t646 * t714 - t650 * t715;
-    let t717 = t655
-        * (t627 + t628 + t629 + t630 + t164 * t316 + t165 * t317 + t166 * t318
-            + t167 * t319 + t156 * t368 + t157 * t369 + t158 * t370 - t508 * t636
-            - t642 * t713 - t647 * t714 - t651 * t715 - t654 * t716);
-    let t718 = t653 * t716 - t654 * t717;
-    let t719 = t649 * t715 - t650 * t718 - t651 * t717;
-    let t720 = t644 * t714 - t645 * t719 - t646 * t718 - t647 * t717;
-    let t721 = t638 * t713 - t639 * t720 - t640 * t719 - t641 * t718 - t642 * t717;
-    let t722 = t609 + t610 + t64 * t442 + t65 * t443 - t441 * t632;
-    let t723 = t609 + t610 + t110 * t442 + t111 * t443 + t112 * t444 - t441 * t633
-        - t639 * t722;
-    let t724 = t609 + t610 + t156 * t442 + t157 * t443 + t158 * t444 - t441 * t634
-        - t640 * t722 - t645 * t723;
-    let t725 = dq6
-        * (0.5 * t9 * (t10 * t59 + 2.0 * t9 * t60)
-            + 0.5 * t10 * (t9 * t59 - 2.0 * t10 * t60)) - t441 * t635 - t641 * t722
-        - t646 * t723 - t650 * t724;
-    let t726 = t655
-        * (t211 * t314 + t212 * t315 + t213 * t316 + t214 * t317 + t215 * t318
-            + t216 * t319 + t33 * t365 + t36 * t366 + t39 * t367 + t202 * t368
-            + t203 * t369 + t204 * t370 - t441 * t636 - t642 * t722 - t647 * t723
-            - t651 * t724 - t654 * t725);
-    let t727 = t653 * t725 - t654 * t726;
-    let t728 = t649 * t724 - t650 * t727 - t651 * t726;
-    let t729 = t644 * t723 - t645 * t728 - t646 * t727 - t647 * t726;
-    let t730 = t638 * t722 - t639 * t729 - t640 * t728 - t641 * t727 - t642 * t726;
-    let t731 = t613 + t614 + t64 * t362 + t65 * t363 - t361 * t632;
-    let t732 = t613 + t614 + t110 * t362 + t111 * t363 + t112 * t364 - t361 * t633
-        - t639 * t731;
-    let t733 = t613 + t614 + t156 * t362 + t157 * t363 + t158 * t364 - t361 * t634
-        - t640 * t731 - t645 * t732;
-    let t734 = t33 * t359 + t36 * t360 + t39 * t361 + t202 * t362 + t203 * t363
-        + t204 * t364 - t361 * t635 - t641 * t731 - t646 * t732 - t650 * t733;
-    let t735 = t655
-        * (-t361 * t636 - t642 * t731 - t647 * t732 - t651 * t733 - t654 * t734);
-    let t736 = t653 * t734 - t654 * t735;
-    let t737 = t649 * t733 - t650 * t736 - t651 * t735;
-    let t738 = t644 * t732 - t645 * t737 - t646 * t736 - t647 * t735;
-    let t739 = t638 * t731 - t639 * t738 - t640 * t737 - t641 * t736 - t642 * t735;
+    let t110_f = fma(-0.5, t593, fma(0.5, t592, fma(0.5, t591, 0.5 * t590)));
+    let t111_f = fma(-0.5, t596, fma(0.5, t595, fma(-0.5, t594, t110_f)));
+    let t686 = fma(-t600, t632, fma(0.5, t597, t111_f));
+    let t112_f = fma(-0.5, t555, fma(0.5, t554, fma(0.5, t549, 0.5 * t548)));
+    let t113_f = fma(-0.5, t566, fma(0.5, t561, fma(-0.5, t560, t112_f)));
+    let t687 = fma(-t639, t686, fma(-t600, t633, fma(0.5, t567, t113_f)));
+    let t114_f = fma(-0.5, t489, fma(0.5, t488, fma(0.5, t483, 0.5 * t482)));
+    let t115_f = fma(-0.5, t502, fma(0.5, t497, fma(-0.5, t496, t114_f)));
+    let t688 = fma(
+        -t645,
+        t687,
+        fma(-t640, t686, fma(-t600, t634, fma(0.5, t503, t115_f))),
+    );
+    let t116_f = fma(0.5, t415, fma(0.5, t410, fma(0.5, t409, 0.5 * t408)));
+    let t117_f = fma(0.5, t428, fma(-0.5, t427, fma(-0.5, t416, t116_f)));
+    let t118_f = fma(
+        -t646,
+        t687,
+        fma(-t641, t686, fma(-t600, t635, fma(0.5, t434, fma(-0.5, t433, t117_f)))),
+    );
+    let t689 = fma(-t650, t688, t118_f);
+    let t119_f = fma(-t647, t687, fma(-t642, t686, fma(-t600, t636, t367)));
+    let t690 = t655 * fma(-t654, t689, fma(-t651, t688, t119_f));
+    let t691 = fma(-t654, t690, t653 * t689);
+    let t692 = fma(-t651, t690, fma(-t650, t691, t649 * t688));
+    let t693 = fma(-t647, t690, fma(-t646, t691, fma(-t645, t692, t644 * t687)));
+    let t120_f = fma(-t641, t691, fma(-t640, t692, fma(-t639, t693, t638 * t686)));
+    let t694 = fma(-t642, t690, t120_f);
+    let t121_f = fma(
+        -0.5 * t13,
+        t583,
+        fma(
+            -0.5 * t65,
+            t581,
+            fma(
+                0.5 * t13,
+                t582,
+                0.5 * t14
+                    * (fma(-2.0 * t76, t106, fma(2.0, t109, fma(-2.0, t104, 2.0 * t103)))
+                        + t527),
+            ),
+        ),
+    );
+    let t122_f = fma(
+        0.5 * t14,
+        t583,
+        fma(
+            0.5 * t64,
+            t581,
+            fma(
+                0.5 * t13,
+                fma(-2.0 * t77, t107, fma(2.0, t109, fma(-2.0, t105, 2.0 * t104)))
+                    + t530,
+                0.5 * t14 * t582,
+            ),
+        ),
+    );
+    let t123_f = fma(t73, t588, fma(t72, t587, fma(t71, t586, t70 * t585)));
+    let t124_f = fma(
+        t14,
+        fma(-0.5 * t65, t584, t121_f),
+        fma(t75, fma(-t13, t574, t14 * t575), fma(t74, t589, t123_f)),
+    );
+    let t125_f = fma(
+        t65,
+        fma(-0.5 * t14, t581, 0.5 * t14 * t584),
+        fma(
+            t64,
+            fma(-0.5 * t13, t584, 0.5 * t13 * t581),
+            fma(t13, fma(0.5 * t64, t584, t122_f), t124_f),
+        ),
+    );
+    let t695 = fma(-t598, t632, t125_f);
+    let t126_f = fma(t74, t542, fma(t73, t541, fma(t72, t540, t615 + t616)));
+    let t127_f = fma(t65, t572, fma(t64, t571, fma(t75, t543, t126_f) + t617 + t618));
+    let t696 = fma(-t639, t695, fma(-t598, t633, t127_f));
+    let t128_f = fma(t74, t476, fma(t73, t475, fma(t72, t474, t619 + t620)));
+    let t129_f = fma(t65, t512, fma(t64, t511, fma(t75, t477, t128_f) + t621 + t622));
+    let t697 = fma(-t645, t696, fma(-t640, t695, fma(-t598, t634, t129_f)));
+    let t130_f = fma(t74, t400, fma(t73, t399, fma(t72, t398, t623 + t624)));
+    let t131_f = fma(t65, t446, fma(t64, t445, fma(t75, t401, t130_f) + t625 + t626));
+    let t132_f = fma(-t646, t696, fma(-t641, t695, fma(-t598, t635, t131_f)));
+    let t698 = fma(-t650, t697, t132_f);
+    let t133_f = fma(t74, t318, fma(t73, t317, fma(t72, t316, t627 + t628)));
+    let t134_f = fma(t65, t369, fma(t64, t368, fma(t75, t319, t133_f) + t629 + t630));
+    let t135_f = fma(-t647, t696, fma(-t642, t695, fma(-t598, t636, t134_f)));
+    let t699 = t655 * fma(-t654, t698, fma(-t651, t697, t135_f));
+    let t700 = fma(-t654, t699, t653 * t698);
+    let t701 = fma(-t651, t699, fma(-t650, t700, t649 * t697));
+    let t702 = fma(-t647, t699, fma(-t646, t700, fma(-t645, t701, t644 * t696)));
+    let t136_f = fma(-t641, t700, fma(-t640, t701, fma(-t639, t702, t638 * t695)));
+    let t703 = fma(-t642, t699, t136_f);
+    let t137_f = fma(t121, t516, fma(t118, t520, fma(t71, t519, t70 * t518)));
+    let t138_f = fma(0.5, t545, fma(0.5, t544, fma(-t120, t517, t137_f)));
+    let t139_f = fma(0.5, t558, fma(-0.5, t551, fma(0.5, t550, t138_f)));
+    let t140_f = fma(t119, t517, fma(t118, t522, fma(t71, t521, t70 * t519)));
+    let t141_f = fma(0.5, t547, fma(0.5, t546, fma(-t121, t515, t140_f)));
+    let t142_f = fma(-0.5, t559, fma(-0.5, t553, fma(0.5, t552, t141_f)));
+    let t143_f = fma(0.5, t556, fma(t71, t517, fma(-t118, t516, t119 * t514)));
+    let t144_f = fma(-0.5, t557, fma(t118, t515, fma(-t70, t517, t120 * t514)));
+    let t145_f = fma(
+        t65,
+        fma(-0.5, t569, t144_f),
+        fma(
+            t64,
+            fma(0.5, t568, t143_f),
+            fma(
+                t13,
+                fma(-0.5, t565, fma(0.5, t564, t142_f)),
+                t14 * fma(-0.5, t563, fma(0.5, t562, t139_f)),
+            ),
+        ),
+    );
+    let t704 = fma(-t570, t632, t145_f);
+    let t146_f = fma(
+        t120,
+        t542,
+        fma(t119, t541, fma(t118, t540, t615 + t616 + t617 + t618)),
+    );
+    let t147_f = fma(t111, t572, fma(t110, t571, fma(t121, t543, t146_f)));
+    let t705 = fma(
+        -t639,
+        t704,
+        fma(
+            -t570,
+            t633,
+            fma(
+                t112,
+                fma(
+                    0.5 * t13,
+                    t535,
+                    fma(-0.5 * t14, t536, fma(-0.5 * t13, t524, 0.5 * t14 * t525)),
+                ),
+                t147_f,
+            ),
+        ),
+    );
+    let t148_f = fma(
+        t120,
+        t476,
+        fma(t119, t475, fma(t118, t474, t619 + t620 + t621 + t622)),
+    );
+    let t149_f = fma(t111, t512, fma(t110, t511, fma(t121, t477, t148_f)));
+    let t150_f = fma(-t640, t704, fma(-t570, t634, fma(t112, t513, t149_f)));
+    let t706 = fma(-t645, t705, t150_f);
+    let t151_f = fma(
+        t120,
+        t400,
+        fma(t119, t399, fma(t118, t398, t623 + t624 + t625 + t626)),
+    );
+    let t152_f = fma(t111, t446, fma(t110, t445, fma(t121, t401, t151_f)));
+    let t153_f = fma(-t641, t704, fma(-t570, t635, fma(t112, t447, t152_f)));
+    let t707 = fma(-t650, t706, fma(-t646, t705, t153_f));
+    let t154_f = fma(
+        t120,
+        t318,
+        fma(t119, t317, fma(t118, t316, t627 + t628 + t629 + t630)),
+    );
+    let t155_f = fma(t111, t369, fma(t110, t368, fma(t121, t319, t154_f)));
+    let t156_f = fma(-t642, t704, fma(-t570, t636, fma(t112, t370, t155_f)));
+    let t708 = t655 * fma(-t654, t707, fma(-t651, t706, fma(-t647, t705, t156_f)));
+    let t709 = fma(-t654, t708, t653 * t707);
+    let t710 = fma(-t651, t708, fma(-t650, t709, t649 * t706));
+    let t711 = fma(-t647, t708, fma(-t646, t709, fma(-t645, t710, t644 * t705)));
+    let t157_f = fma(-t641, t709, fma(-t640, t710, fma(-t639, t711, t638 * t704)));
+    let t712 = fma(-t642, t708, t157_f);
+    let t713 = fma(-t508, t632, fma(t65, t510, fma(t64, t509, t605 + t606)));
+    let t158_f = fma(-0.5, t492, fma(t70, t450, fma(-t71, t449, t167 * t448)));
+    let t159_f = fma(
+        t112,
+        fma(-0.5, t507, fma(0.5, t506, fma(0.5, t493, t158_f))),
+        fma(t111, t510, fma(t110, t509, t605 + t606)),
+    );
+    let t714 = fma(-t639, t713, fma(-t508, t633, t159_f));
+    let t160_f = fma(
+        t166,
+        t476,
+        fma(t165, t475, fma(t164, t474, t619 + t620 + t621 + t622)),
+    );
+    let t161_f = fma(t157, t512, fma(t156, t511, fma(t167, t477, t160_f)));
+    let t162_f = fma(-t640, t713, fma(-t508, t634, fma(t158, t513, t161_f)));
+    let t715 = fma(-t645, t714, t162_f);
+    let t163_f = fma(
+        t166,
+        t400,
+        fma(t165, t399, fma(t164, t398, t623 + t624 + t625 + t626)),
+    );
+    let t164_f = fma(t157, t446, fma(t156, t445, fma(t167, t401, t163_f)));
+    let t165_f = fma(-t641, t713, fma(-t508, t635, fma(t158, t447, t164_f)));
+    let t716 = fma(-t650, t715, fma(-t646, t714, t165_f));
+    let t166_f = fma(
+        t166,
+        t318,
+        fma(t165, t317, fma(t164, t316, t627 + t628 + t629 + t630)),
+    );
+    let t167_f = fma(t157, t369, fma(t156, t368, fma(t167, t319, t166_f)));
+    let t168_f = fma(-t642, t713, fma(-t508, t636, fma(t158, t370, t167_f)));
+    let t717 = t655 * fma(-t654, t716, fma(-t651, t715, fma(-t647, t714, t168_f)));
+    let t718 = fma(-t654, t717, t653 * t716);
+    let t719 = fma(-t651, t717, fma(-t650, t718, t649 * t715));
+    let t720 = fma(-t647, t717, fma(-t646, t718, fma(-t645, t719, t644 * t714)));
+    let t169_f = fma(-t641, t718, fma(-t640, t719, fma(-t639, t720, t638 * t713)));
+    let t721 = fma(-t642, t717, t169_f);
+    let t722 = fma(-t441, t632, fma(t65, t443, fma(t64, t442, t609 + t610)));
+    let t170_f = fma(t112, t444, fma(t111, t443, fma(t110, t442, t609 + t610)));
+    let t723 = fma(-t639, t722, fma(-t441, t633, t170_f));
+    let t171_f = fma(t158, t444, fma(t157, t443, fma(t156, t442, t609 + t610)));
+    let t724 = fma(-t645, t723, fma(-t640, t722, fma(-t441, t634, t171_f)));
+    let t172_f = fma(
+        -t646,
+        t723,
+        fma(
+            -t641,
+            t722,
+            fma(
+                -t441,
+                t635,
+                dq6
+                    * fma(
+                        0.5 * t10,
+                        fma(-2.0 * t10, t60, t9 * t59),
+                        0.5 * t9 * fma(2.0 * t9, t60, t10 * t59),
+                    ),
+            ),
+        ),
+    );
+    let t725 = fma(-t650, t724, t172_f);
+    let t173_f = fma(t214, t317, fma(t213, t316, fma(t212, t315, t211 * t314)));
+    let t174_f = fma(t33, t365, fma(t216, t319, fma(t215, t318, t173_f)));
+    let t175_f = fma(t202, t368, fma(t39, t367, fma(t36, t366, t174_f)));
+    let t176_f = fma(-t441, t636, fma(t204, t370, fma(t203, t369, t175_f)));
+    let t177_f = fma(-t651, t724, fma(-t647, t723, fma(-t642, t722, t176_f)));
+    let t726 = t655 * fma(-t654, t725, t177_f);
+    let t727 = fma(-t654, t726, t653 * t725);
+    let t728 = fma(-t651, t726, fma(-t650, t727, t649 * t724));
+    let t729 = fma(-t647, t726, fma(-t646, t727, fma(-t645, t728, t644 * t723)));
+    let t178_f = fma(-t641, t727, fma(-t640, t728, fma(-t639, t729, t638 * t722)));
+    let t730 = fma(-t642, t726, t178_f);
+    let t731 = fma(-t361, t632, fma(t65, t363, fma(t64, t362, t613 + t614)));
+    let t179_f = fma(t112, t364, fma(t111, t363, fma(t110, t362, t613 + t614)));
+    let t732 = fma(-t639, t731, fma(-t361, t633, t179_f));
+    let t180_f = fma(t158, t364, fma(t157, t363, fma(t156, t362, t613 + t614)));
+    let t733 = fma(-t645, t732, fma(-t640, t731, fma(-t361, t634, t180_f)));
+    let t181_f = fma(t202, t362, fma(t39, t361, fma(t36, t360, t33 * t359)));
+    let t182_f = fma(-t361, t635, fma(t204, t364, fma(t203, t363, t181_f)));
+    let t734 = fma(-t650, t733, fma(-t646, t732, fma(-t641, t731, t182_f)));
+    let t183_f = fma(-t651, t733, fma(-t647, t732, fma(-t642, t731, -t361 * t636)));
+    let t735 = t655 * fma(-t654, t734, t183_f);
+    let t736 = fma(-t654, t735, t653 * t734);
+    let t737 = fma(-t651, t735, fma(-t650, t736, t649 * t733));
+    let t738 = fma(-t647, t735, fma(-t646, t736, fma(-t645, t737, t644 * t732)));
+    let t184_f = fma(-t641, t736, fma(-t640, t737, fma(-t639, t738, t638 * t731)));
+    let t739 = fma(-t642, t735, t184_f);
+    let t185_f = fma(-t634, t692, fma(-t633, t693, fma(-t632, t694, t600 * t631)));
+    let t186_f = fma(-t634, t701, fma(-t633, t702, fma(-t632, t703, t598 * t631)));
+    let t187_f = fma(-t634, t710, fma(-t633, t711, fma(-t632, t712, t570 * t631)));
+    let t188_f = fma(-t634, t719, fma(-t633, t720, fma(-t632, t721, t508 * t631)));
+    let t189_f = fma(-t634, t728, fma(-t633, t729, fma(-t632, t730, t441 * t631)));
+    let t190_f = fma(-t634, t737, fma(-t633, t738, fma(-t632, t739, t361 * t631)));
+    let t191_f = fma(
+        t649 * t659,
+        t659,
+        fma(t644 * t657, t657, fma(t638 * t656, t656, t631)),
+    );
+    let t192_f = fma(
+        t653 * t663,
+        t663,
+        fma(t649 * t660, t660, fma(t644 * t658, t658, t638)),
+    );
     (
         [
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -3435,18 +4406,12 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -(t600 * t631 - t632 * t694 - t633 * t693 - t634 * t692 - t635 * t691
-                    - t636 * t690),
-                -(t598 * t631 - t632 * t703 - t633 * t702 - t634 * t701 - t635 * t700
-                    - t636 * t699),
-                -(t570 * t631 - t632 * t712 - t633 * t711 - t634 * t710 - t635 * t709
-                    - t636 * t708),
-                -(t508 * t631 - t632 * t721 - t633 * t720 - t634 * t719 - t635 * t718
-                    - t636 * t717),
-                -(t441 * t631 - t632 * t730 - t633 * t729 - t634 * t728 - t635 * t727
-                    - t636 * t726),
-                -(t361 * t631 - t632 * t739 - t633 * t738 - t634 * t737 - t635 * t736
-                    - t636 * t735),
+                -fma(-t636, t690, fma(-t635, t691, t185_f)),
+                -fma(-t636, t699, fma(-t635, t700, t186_f)),
+                -fma(-t636, t708, fma(-t635, t709, t187_f)),
+                -fma(-t636, t717, fma(-t635, t718, t188_f)),
+                -fma(-t636, t726, fma(-t635, t727, t189_f)),
+                -fma(-t636, t735, fma(-t635, t736, t190_f)),
             ],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t694, -t703, -t712, -t721, -t730, -t739],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t693, -t702, -t711, -t720, -t729, -t738],
@@ -3462,27 +4427,22 @@ pub fn state_matrices(
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [
-                t631 + t638 * t656 * t656 + t644 * t657 * t657 + t649 * t659 * t659
-                    + t653 * t662 * t662 + t655 * t666 * t666,
+                fma(t655 * t666, t666, fma(t653 * t662, t662, t191_f)),
                 t671,
                 t672,
                 t673,
                 t674,
                 t675,
             ],
-            [
-                t671,
-                t638 + t644 * t658 * t658 + t649 * t660 * t660 + t653 * t663 * t663
-                    + t655 * t667 * t667,
-                t676,
-                t677,
-                t678,
-                t679,
-            ],
+            [t671, fma(t655 * t667, t667, t192_f), t676, t677, t678, t679],
             [
                 t672,
                 t676,
-                t644 + t649 * t661 * t661 + t653 * t664 * t664 + t655 * t668 * t668,
+                fma(
+                    t655 * t668,
+                    t668,
+                    fma(t653 * t664, t664, fma(t649 * t661, t661, t644)),
+                ),
                 t680,
                 t681,
                 t682,
@@ -3491,11 +4451,11 @@ pub fn state_matrices(
                 t673,
                 t677,
                 t680,
-                t649 + t653 * t665 * t665 + t655 * t669 * t669,
+                fma(t655 * t669, t669, fma(t653 * t665, t665, t649)),
                 t683,
                 t684,
             ],
-            [t674, t678, t681, t683, t653 + t655 * t670 * t670, t685],
+            [t674, t678, t681, t683, fma(t655 * t670, t670, t653), t685],
             [t675, t679, t682, t684, t685, t655],
         ],
     )
@@ -3541,42 +4501,42 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t24 = -t2;
     let t25 = t1;
     let t26 = p.o1z + p.o2z;
-    let t27 = t3 * t20 - t4 * t21;
-    let t28 = t4 * t20 + t3 * t21;
+    let t27 = fma(-t4, t21, t3 * t20);
+    let t28 = fma(t3, t21, t4 * t20);
     let t29 = p.o3x * t20;
-    let t30 = t3 * t22 - t4 * t23;
-    let t31 = t4 * t22 + t3 * t23;
+    let t30 = fma(-t4, t23, t3 * t22);
+    let t31 = fma(t3, t23, t4 * t22);
     let t32 = p.o3x * t22;
-    let t33 = t3 * t24 - t4 * t25;
-    let t34 = t4 * t24 + t3 * t25;
-    let t35 = t26 + p.o3x * t24;
-    let t36 = t5 * t27 - t6 * t28;
-    let t37 = t6 * t27 + t5 * t28;
-    let t38 = t29 + p.o4x * t27 + p.o4z * t28;
-    let t39 = t5 * t30 - t6 * t31;
-    let t40 = t6 * t30 + t5 * t31;
-    let t41 = t32 + p.o4x * t30 + p.o4z * t31;
-    let t42 = t5 * t33 - t6 * t34;
-    let t43 = t6 * t33 + t5 * t34;
-    let t44 = t35 + p.o4x * t33 + p.o4z * t34;
-    let t45 = t7 * t36 + t8 * t18;
-    let t46 = t7 * t18 - t8 * t36;
-    let t47 = t38 + p.o5x * t36;
-    let t48 = t7 * t39 + t8 * t17;
-    let t49 = t7 * t17 - t8 * t39;
-    let t50 = t41 + p.o5x * t39;
+    let t33 = fma(-t4, t25, t3 * t24);
+    let t34 = fma(t3, t25, t4 * t24);
+    let t35 = fma(p.o3x, t24, t26);
+    let t36 = fma(-t6, t28, t5 * t27);
+    let t37 = fma(t5, t28, t6 * t27);
+    let t38 = fma(p.o4z, t28, fma(p.o4x, t27, t29));
+    let t39 = fma(-t6, t31, t5 * t30);
+    let t40 = fma(t5, t31, t6 * t30);
+    let t41 = fma(p.o4z, t31, fma(p.o4x, t30, t32));
+    let t42 = fma(-t6, t34, t5 * t33);
+    let t43 = fma(t5, t34, t6 * t33);
+    let t44 = fma(p.o4z, t34, fma(p.o4x, t33, t35));
+    let t45 = fma(t8, t18, t7 * t36);
+    let t46 = fma(-t8, t36, t7 * t18);
+    let t47 = fma(p.o5x, t36, t38);
+    let t48 = fma(t8, t17, t7 * t39);
+    let t49 = fma(-t8, t39, t7 * t17);
+    let t50 = fma(p.o5x, t39, t41);
     let t51 = t7 * t42;
     let t52 = -t8 * t42;
-    let t53 = t44 + p.o5x * t42;
-    let t54 = t9 * t46 + t10 * t37;
-    let t55 = t9 * t37 - t10 * t46;
-    let t56 = t47 + p.o6x * t45;
-    let t57 = t9 * t49 + t10 * t40;
-    let t58 = t9 * t40 - t10 * t49;
-    let t59 = t50 + p.o6x * t48;
-    let t60 = t9 * t52 + t10 * t43;
-    let t61 = t9 * t43 - t10 * t52;
-    let t62 = t53 + p.o6x * t51;
+    let t53 = fma(p.o5x, t42, t44);
+    let t54 = fma(t10, t37, t9 * t46);
+    let t55 = fma(-t10, t46, t9 * t37);
+    let t56 = fma(p.o6x, t45, t47);
+    let t57 = fma(t10, t40, t9 * t49);
+    let t58 = fma(-t10, t49, t9 * t40);
+    let t59 = fma(p.o6x, t48, t50);
+    let t60 = fma(t10, t43, t9 * t52);
+    let t61 = fma(-t10, t52, t9 * t43);
+    let t62 = fma(p.o6x, t51, t53);
     let t63 = p.c6y * t10;
     let t64 = p.c6z * t9;
     let t65 = -t63 - t64;
@@ -3586,16 +4546,16 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t69 = p.m4 * p.c4x;
     let t70 = p.m4 * p.c4z;
     let t71 = p.m5 * p.c5z;
-    let t72 = p.m6 * t65 - t70 - t71;
+    let t72 = fma(p.m6, t65, -t70) - t71;
     let t73 = -p.m4 - p.m5 - p.m6;
     let t74 = p.m3 * p.c3x;
-    let t75 = p.i6yy - p.i6zz + p.m6 * (t15 - t16);
-    let t76 = p.i6yz - p.m6 * p.c6y * p.c6z;
+    let t75 = fma(p.m6, t15 - t16, p.i6yy - p.i6zz);
+    let t76 = fma(-p.m6 * p.c6y, p.c6z, p.i6yz);
     let t77 = p.m5 * p.c5x;
     let t78 = p.m5 + p.m6;
-    let t79 = t8 * t11 + t7 * t66;
-    let t80 = p.c1x * t17 + p.c1y * t18;
-    let t81 = p.c1x * t19 + p.c1y * t17;
+    let t79 = fma(t7, t66, t8 * t11);
+    let t80 = fma(p.c1y, t18, p.c1x * t17);
+    let t81 = fma(p.c1y, t17, p.c1x * t19);
     let t82 = p.o1z + p.c1z;
     let t83 = -t17 * t26;
     let t84 = t18 * t26;
@@ -3605,264 +4565,303 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t88 = dq2 * t84;
     let t89 = -dq1 * t17;
     let t90 = dq1 * t18;
-    let t91 = t17 * t85 - t18 * t86;
+    let t91 = fma(-t18, t86, t17 * t85);
     let t92 = -dq1 * t84;
     let t93 = dq1 * t83;
-    let t94 = t84 * t85 - t83 * t86 + t17 * t87 - t18 * t88;
-    let t95 = p.c2x * t20 + p.c2y * t18 + p.c2z * t21;
-    let t96 = p.c2x * t22 + p.c2y * t17 + p.c2z * t23;
-    let t97 = t26 + p.c2x * t24 + p.c2z * t25;
-    let t98 = p.i2xx * t20 + p.i2xy * t18 + p.i2xz * t21;
-    let t99 = p.i2xy * t20 + p.i2yy * t18 + p.i2yz * t21;
-    let t100 = p.i2xz * t20 + p.i2yz * t18 + p.i2zz * t21;
-    let t101 = p.i2xx * t22 + p.i2xy * t17 + p.i2xz * t23;
-    let t102 = p.i2xz * t22 + p.i2yz * t17 + p.i2zz * t23;
-    let t103 = t20 * t98 + t18 * t99 + t21 * t100;
-    let t104 = t22 * t98 + t17 * t99 + t23 * t100;
-    let t105 = t24 * t98 + t25 * t100;
-    let t106 = t22 * t101 + t17 * (p.i2xy * t22 + p.i2yy * t17 + p.i2yz * t23)
-        + t23 * t102;
-    let t107 = t24 * t101 + t25 * t102;
-    let t108 = t24 * (p.i2xx * t24 + p.i2xz * t25) + t25 * (p.i2xz * t24 + p.i2zz * t25);
+    let t94 = fma(-t18, t88, fma(t17, t87, fma(-t83, t86, t84 * t85)));
+    let t95 = fma(p.c2z, t21, fma(p.c2y, t18, p.c2x * t20));
+    let t96 = fma(p.c2z, t23, fma(p.c2y, t17, p.c2x * t22));
+    let t97 = fma(p.c2z, t25, fma(p.c2x, t24, t26));
+    let t98 = fma(p.i2xz, t21, fma(p.i2xy, t18, p.i2xx * t20));
+    let t99 = fma(p.i2yz, t21, fma(p.i2yy, t18, p.i2xy * t20));
+    let t100 = fma(p.i2zz, t21, fma(p.i2yz, t18, p.i2xz * t20));
+    let t101 = fma(p.i2xz, t23, fma(p.i2xy, t17, p.i2xx * t22));
+    let t102 = fma(p.i2zz, t23, fma(p.i2yz, t17, p.i2xz * t22));
+    let t103 = fma(t21, t100, fma(t18, t99, t20 * t98));
+    let t104 = fma(t23, t100, fma(t17, t99, t22 * t98));
+    let t105 = fma(t25, t100, t24 * t98);
+    let t106 = fma(
+        t23,
+        t102,
+        fma(t17, fma(p.i2yz, t23, fma(p.i2yy, t17, p.i2xy * t22)), t22 * t101),
+    );
+    let t107 = fma(t25, t102, t24 * t101);
+    let t108 = fma(
+        t25,
+        fma(p.i2zz, t25, p.i2xz * t24),
+        t24 * fma(p.i2xz, t25, p.i2xx * t24),
+    );
     let t109 = p.m2 * t95;
     let t110 = p.m2 * t96;
     let t111 = p.m2 * t97;
-    let t112 = p.m2 * (t95 * t95 + t96 * t96 + t97 * t97);
-    let t113 = t103 - t95 * t109 + t112;
-    let t114 = t104 - t96 * t109;
-    let t115 = t105 - t97 * t109;
-    let t116 = t106 + t112 - t96 * t110;
-    let t117 = t107 - t97 * t110;
-    let t118 = t108 + t112 - t97 * t111;
-    let t119 = t87 + t86 * t97 - dq1 * t96;
-    let t120 = t88 + dq1 * t95 - t85 * t97;
-    let t121 = t85 * t96 - t86 * t95;
+    let t112 = p.m2 * fma(t97, t97, fma(t96, t96, t95 * t95));
+    let t113 = fma(-t95, t109, t103) + t112;
+    let t114 = fma(-t96, t109, t104);
+    let t115 = fma(-t97, t109, t105);
+    let t116 = fma(-t96, t110, t106 + t112);
+    let t117 = fma(-t97, t110, t107);
+    let t118 = fma(-t97, t111, t108 + t112);
+    let t119 = fma(-dq1, t96, fma(t86, t97, t87));
+    let t120 = fma(-t85, t97, fma(dq1, t95, t88));
+    let t121 = fma(-t86, t95, t85 * t96);
     let t122 = t86 * t105;
     let t123 = dq1 * t104;
     let t124 = t85 * t107;
     let t125 = p.m2 * t119;
     let t126 = p.m2 * t120;
     let t127 = p.m2 * t121;
-    let t128 = p.m2 * (t95 * t119 + t96 * t120 + t97 * t121);
+    let t128 = p.m2 * fma(t97, t121, fma(t96, t120, t95 * t119));
     let t129 = -t17 * t35;
     let t130 = t18 * t35;
-    let t131 = t17 * t29 - t18 * t32;
-    let t132 = t85 + dq3 * t18;
-    let t133 = t86 + dq3 * t17;
-    let t134 = t87 + dq3 * t129;
-    let t135 = t88 + dq3 * t130;
+    let t131 = fma(-t18, t32, t17 * t29);
+    let t132 = fma(dq3, t18, t85);
+    let t133 = fma(dq3, t17, t86);
+    let t134 = fma(dq3, t129, t87);
+    let t135 = fma(dq3, t130, t88);
     let t136 = dq3 * t131;
-    let t137 = t17 * t132 - t18 * t133;
-    let t138 = t131 * t133 - dq1 * t130 - t17 * t136;
-    let t139 = dq1 * t129 - t131 * t132 + t18 * t136;
-    let t140 = t130 * t132 - t129 * t133 + t17 * t134 - t18 * t135;
-    let t141 = t29 + p.c3x * t27 + p.c3y * t18 + p.c3z * t28;
-    let t142 = t32 + p.c3x * t30 + p.c3y * t17 + p.c3z * t31;
-    let t143 = t35 + p.c3x * t33 + p.c3z * t34;
-    let t144 = p.i3xx * t27 + p.i3xy * t18 + p.i3xz * t28;
-    let t145 = p.i3xy * t27 + p.i3yy * t18 + p.i3yz * t28;
-    let t146 = p.i3xz * t27 + p.i3yz * t18 + p.i3zz * t28;
-    let t147 = p.i3xx * t30 + p.i3xy * t17 + p.i3xz * t31;
-    let t148 = p.i3xz * t30 + p.i3yz * t17 + p.i3zz * t31;
-    let t149 = t27 * t144 + t18 * t145 + t28 * t146;
-    let t150 = t30 * t144 + t17 * t145 + t31 * t146;
-    let t151 = t33 * t144 + t34 * t146;
-    let t152 = t30 * t147 + t17 * (p.i3xy * t30 + p.i3yy * t17 + p.i3yz * t31)
-        + t31 * t148;
-    let t153 = t33 * t147 + t34 * t148;
-    let t154 = t33 * (p.i3xx * t33 + p.i3xz * t34) + t34 * (p.i3xz * t33 + p.i3zz * t34);
+    let t137 = fma(-t18, t133, t17 * t132);
+    let t138 = fma(-t17, t136, fma(-dq1, t130, t131 * t133));
+    let t139 = fma(t18, t136, fma(-t131, t132, dq1 * t129));
+    let t140 = fma(-t18, t135, fma(t17, t134, fma(-t129, t133, t130 * t132)));
+    let t141 = fma(p.c3z, t28, fma(p.c3y, t18, fma(p.c3x, t27, t29)));
+    let t142 = fma(p.c3z, t31, fma(p.c3y, t17, fma(p.c3x, t30, t32)));
+    let t143 = fma(p.c3z, t34, fma(p.c3x, t33, t35));
+    let t144 = fma(p.i3xz, t28, fma(p.i3xy, t18, p.i3xx * t27));
+    let t145 = fma(p.i3yz, t28, fma(p.i3yy, t18, p.i3xy * t27));
+    let t146 = fma(p.i3zz, t28, fma(p.i3yz, t18, p.i3xz * t27));
+    let t147 = fma(p.i3xz, t31, fma(p.i3xy, t17, p.i3xx * t30));
+    let t148 = fma(p.i3zz, t31, fma(p.i3yz, t17, p.i3xz * t30));
+    let t149 = fma(t28, t146, fma(t18, t145, t27 * t144));
+    let t150 = fma(t31, t146, fma(t17, t145, t30 * t144));
+    let t151 = fma(t34, t146, t33 * t144);
+    let t152 = fma(
+        t31,
+        t148,
+        fma(t17, fma(p.i3yz, t31, fma(p.i3yy, t17, p.i3xy * t30)), t30 * t147),
+    );
+    let t153 = fma(t34, t148, t33 * t147);
+    let t154 = fma(
+        t34,
+        fma(p.i3zz, t34, p.i3xz * t33),
+        t33 * fma(p.i3xz, t34, p.i3xx * t33),
+    );
     let t155 = p.m3 * t141;
     let t156 = p.m3 * t142;
     let t157 = p.m3 * t143;
-    let t158 = p.m3 * (t141 * t141 + t142 * t142 + t143 * t143);
-    let t159 = t149 - t141 * t155 + t158;
-    let t160 = t150 - t142 * t155;
-    let t161 = t151 - t143 * t155;
-    let t162 = t152 + t158 - t142 * t156;
-    let t163 = t153 - t143 * t156;
-    let t164 = t154 + t158 - t143 * t157;
-    let t165 = t134 + t133 * t143 - dq1 * t142;
-    let t166 = t135 + dq1 * t141 - t132 * t143;
-    let t167 = t136 + t132 * t142 - t133 * t141;
+    let t158 = p.m3 * fma(t143, t143, fma(t142, t142, t141 * t141));
+    let t159 = fma(-t141, t155, t149) + t158;
+    let t160 = fma(-t142, t155, t150);
+    let t161 = fma(-t143, t155, t151);
+    let t162 = fma(-t142, t156, t152 + t158);
+    let t163 = fma(-t143, t156, t153);
+    let t164 = fma(-t143, t157, t154 + t158);
+    let t165 = fma(-dq1, t142, fma(t133, t143, t134));
+    let t166 = fma(-t132, t143, fma(dq1, t141, t135));
+    let t167 = fma(-t133, t141, fma(t132, t142, t136));
     let t168 = t133 * t151;
     let t169 = dq1 * t150;
     let t170 = t132 * t153;
     let t171 = p.m3 * t165;
     let t172 = p.m3 * t166;
     let t173 = p.m3 * t167;
-    let t174 = p.m3 * (t141 * t165 + t142 * t166 + t143 * t167);
+    let t174 = p.m3 * fma(t143, t167, fma(t142, t166, t141 * t165));
     let t175 = -t17 * t44;
     let t176 = t18 * t44;
-    let t177 = t17 * t38 - t18 * t41;
-    let t178 = t132 + dq4 * t18;
-    let t179 = t133 + dq4 * t17;
-    let t180 = t134 + dq4 * t175;
-    let t181 = t135 + dq4 * t176;
-    let t182 = t136 + dq4 * t177;
-    let t183 = t17 * t178 - t18 * t179;
-    let t184 = t177 * t179 - dq1 * t176 - t17 * t182;
-    let t185 = dq1 * t175 - t177 * t178 + t18 * t182;
-    let t186 = t176 * t178 - t175 * t179 + t17 * t180 - t18 * t181;
-    let t187 = t38 + p.c4x * t36 + p.c4y * t18 + p.c4z * t37;
-    let t188 = t41 + p.c4x * t39 + p.c4y * t17 + p.c4z * t40;
-    let t189 = t44 + p.c4x * t42 + p.c4z * t43;
-    let t190 = p.i4xx * t36 + p.i4xy * t18 + p.i4xz * t37;
-    let t191 = p.i4xy * t36 + p.i4yy * t18 + p.i4yz * t37;
-    let t192 = p.i4xz * t36 + p.i4yz * t18 + p.i4zz * t37;
-    let t193 = p.i4xx * t39 + p.i4xy * t17 + p.i4xz * t40;
-    let t194 = p.i4xz * t39 + p.i4yz * t17 + p.i4zz * t40;
-    let t195 = t36 * t190 + t18 * t191 + t37 * t192;
-    let t196 = t39 * t190 + t17 * t191 + t40 * t192;
-    let t197 = t42 * t190 + t43 * t192;
-    let t198 = t39 * t193 + t17 * (p.i4xy * t39 + p.i4yy * t17 + p.i4yz * t40)
-        + t40 * t194;
-    let t199 = t42 * t193 + t43 * t194;
-    let t200 = t42 * (p.i4xx * t42 + p.i4xz * t43) + t43 * (p.i4xz * t42 + p.i4zz * t43);
+    let t177 = fma(-t18, t41, t17 * t38);
+    let t178 = fma(dq4, t18, t132);
+    let t179 = fma(dq4, t17, t133);
+    let t180 = fma(dq4, t175, t134);
+    let t181 = fma(dq4, t176, t135);
+    let t182 = fma(dq4, t177, t136);
+    let t183 = fma(-t18, t179, t17 * t178);
+    let t184 = fma(-t17, t182, fma(-dq1, t176, t177 * t179));
+    let t185 = fma(t18, t182, fma(-t177, t178, dq1 * t175));
+    let t186 = fma(-t18, t181, fma(t17, t180, fma(-t175, t179, t176 * t178)));
+    let t187 = fma(p.c4z, t37, fma(p.c4y, t18, fma(p.c4x, t36, t38)));
+    let t188 = fma(p.c4z, t40, fma(p.c4y, t17, fma(p.c4x, t39, t41)));
+    let t189 = fma(p.c4z, t43, fma(p.c4x, t42, t44));
+    let t190 = fma(p.i4xz, t37, fma(p.i4xy, t18, p.i4xx * t36));
+    let t191 = fma(p.i4yz, t37, fma(p.i4yy, t18, p.i4xy * t36));
+    let t192 = fma(p.i4zz, t37, fma(p.i4yz, t18, p.i4xz * t36));
+    let t193 = fma(p.i4xz, t40, fma(p.i4xy, t17, p.i4xx * t39));
+    let t194 = fma(p.i4zz, t40, fma(p.i4yz, t17, p.i4xz * t39));
+    let t195 = fma(t37, t192, fma(t18, t191, t36 * t190));
+    let t196 = fma(t40, t192, fma(t17, t191, t39 * t190));
+    let t197 = fma(t43, t192, t42 * t190);
+    let t198 = fma(
+        t40,
+        t194,
+        fma(t17, fma(p.i4yz, t40, fma(p.i4yy, t17, p.i4xy * t39)), t39 * t193),
+    );
+    let t199 = fma(t43, t194, t42 * t193);
+    let t200 = fma(
+        t43,
+        fma(p.i4zz, t43, p.i4xz * t42),
+        t42 * fma(p.i4xz, t43, p.i4xx * t42),
+    );
     let t201 = p.m4 * t187;
     let t202 = p.m4 * t188;
     let t203 = p.m4 * t189;
-    let t204 = p.m4 * (t187 * t187 + t188 * t188 + t189 * t189);
-    let t205 = t195 - t187 * t201 + t204;
-    let t206 = t196 - t188 * t201;
-    let t207 = t197 - t189 * t201;
-    let t208 = t198 + t204 - t188 * t202;
-    let t209 = t199 - t189 * t202;
-    let t210 = t200 + t204 - t189 * t203;
-    let t211 = t180 + t179 * t189 - dq1 * t188;
-    let t212 = t181 + dq1 * t187 - t178 * t189;
-    let t213 = t182 + t178 * t188 - t179 * t187;
+    let t204 = p.m4 * fma(t189, t189, fma(t188, t188, t187 * t187));
+    let t205 = fma(-t187, t201, t195) + t204;
+    let t206 = fma(-t188, t201, t196);
+    let t207 = fma(-t189, t201, t197);
+    let t208 = fma(-t188, t202, t198 + t204);
+    let t209 = fma(-t189, t202, t199);
+    let t210 = fma(-t189, t203, t200 + t204);
+    let t211 = fma(-dq1, t188, fma(t179, t189, t180));
+    let t212 = fma(-t178, t189, fma(dq1, t187, t181));
+    let t213 = fma(-t179, t187, fma(t178, t188, t182));
     let t214 = t179 * t197;
     let t215 = dq1 * t196;
     let t216 = t178 * t199;
     let t217 = p.m4 * t211;
     let t218 = p.m4 * t212;
     let t219 = p.m4 * t213;
-    let t220 = p.m4 * (t187 * t211 + t188 * t212 + t189 * t213);
-    let t221 = t43 * t50 - t40 * t53;
-    let t222 = t37 * t53 - t43 * t47;
-    let t223 = t40 * t47 - t37 * t50;
-    let t224 = t178 + dq5 * t37;
-    let t225 = t179 + dq5 * t40;
-    let t226 = dq1 + dq5 * t43;
-    let t227 = t180 + dq5 * t221;
-    let t228 = t181 + dq5 * t222;
-    let t229 = t182 + dq5 * t223;
-    let t230 = t43 * t225 - t40 * t226;
-    let t231 = t37 * t226 - t43 * t224;
-    let t232 = t40 * t224 - t37 * t225;
-    let t233 = t223 * t225 - t222 * t226 + t43 * t228 - t40 * t229;
-    let t234 = t221 * t226 - t223 * t224 + t37 * t229 - t43 * t227;
-    let t235 = t222 * t224 - t221 * t225 + t40 * t227 - t37 * t228;
-    let t236 = t47 + p.c5x * t45 + p.c5z * t37;
-    let t237 = t50 + p.c5x * t48 + p.c5z * t40;
-    let t238 = t53 + p.c5x * t51 + p.c5z * t43;
-    let t239 = p.i5xx * t45 + p.i5xy * t46 + p.i5xz * t37;
-    let t240 = p.i5xy * t45 + p.i5yy * t46 + p.i5yz * t37;
-    let t241 = p.i5xz * t45 + p.i5yz * t46 + p.i5zz * t37;
-    let t242 = p.i5xx * t48 + p.i5xy * t49 + p.i5xz * t40;
-    let t243 = p.i5xy * t48 + p.i5yy * t49 + p.i5yz * t40;
-    let t244 = p.i5xz * t48 + p.i5yz * t49 + p.i5zz * t40;
-    let t245 = t45 * t239 + t46 * t240 + t37 * t241;
-    let t246 = t48 * t239 + t49 * t240 + t40 * t241;
-    let t247 = t51 * t239 + t52 * t240 + t43 * t241;
-    let t248 = t48 * t242 + t49 * t243 + t40 * t244;
-    let t249 = t51 * t242 + t52 * t243 + t43 * t244;
-    let t250 = t51 * (p.i5xx * t51 + p.i5xy * t52 + p.i5xz * t43)
-        + t52 * (p.i5xy * t51 + p.i5yy * t52 + p.i5yz * t43)
-        + t43 * (p.i5xz * t51 + p.i5yz * t52 + p.i5zz * t43);
+    let t220 = p.m4 * fma(t189, t213, fma(t188, t212, t187 * t211));
+    let t221 = fma(-t40, t53, t43 * t50);
+    let t222 = fma(-t43, t47, t37 * t53);
+    let t223 = fma(-t37, t50, t40 * t47);
+    let t224 = fma(dq5, t37, t178);
+    let t225 = fma(dq5, t40, t179);
+    let t226 = fma(dq5, t43, dq1);
+    let t227 = fma(dq5, t221, t180);
+    let t228 = fma(dq5, t222, t181);
+    let t229 = fma(dq5, t223, t182);
+    let t230 = fma(-t40, t226, t43 * t225);
+    let t231 = fma(-t43, t224, t37 * t226);
+    let t232 = fma(-t37, t225, t40 * t224);
+    let t233 = fma(-t40, t229, fma(t43, t228, fma(-t222, t226, t223 * t225)));
+    let t234 = fma(-t43, t227, fma(t37, t229, fma(-t223, t224, t221 * t226)));
+    let t235 = fma(-t37, t228, fma(t40, t227, fma(-t221, t225, t222 * t224)));
+    let t236 = fma(p.c5z, t37, fma(p.c5x, t45, t47));
+    let t237 = fma(p.c5z, t40, fma(p.c5x, t48, t50));
+    let t238 = fma(p.c5z, t43, fma(p.c5x, t51, t53));
+    let t239 = fma(p.i5xz, t37, fma(p.i5xy, t46, p.i5xx * t45));
+    let t240 = fma(p.i5yz, t37, fma(p.i5yy, t46, p.i5xy * t45));
+    let t241 = fma(p.i5zz, t37, fma(p.i5yz, t46, p.i5xz * t45));
+    let t242 = fma(p.i5xz, t40, fma(p.i5xy, t49, p.i5xx * t48));
+    let t243 = fma(p.i5yz, t40, fma(p.i5yy, t49, p.i5xy * t48));
+    let t244 = fma(p.i5zz, t40, fma(p.i5yz, t49, p.i5xz * t48));
+    let t245 = fma(t37, t241, fma(t46, t240, t45 * t239));
+    let t246 = fma(t40, t241, fma(t49, t240, t48 * t239));
+    let t247 = fma(t43, t241, fma(t52, t240, t51 * t239));
+    let t248 = fma(t40, t244, fma(t49, t243, t48 * t242));
+    let t249 = fma(t43, t244, fma(t52, t243, t51 * t242));
+    let t250 = fma(
+        t43,
+        fma(p.i5zz, t43, fma(p.i5yz, t52, p.i5xz * t51)),
+        fma(
+            t52,
+            fma(p.i5yz, t43, fma(p.i5yy, t52, p.i5xy * t51)),
+            t51 * fma(p.i5xz, t43, fma(p.i5xy, t52, p.i5xx * t51)),
+        ),
+    );
     let t251 = p.m5 * t236;
     let t252 = p.m5 * t237;
     let t253 = p.m5 * t238;
-    let t254 = p.m5 * (t236 * t236 + t237 * t237 + t238 * t238);
-    let t255 = t245 - t236 * t251 + t254;
-    let t256 = t246 - t237 * t251;
-    let t257 = t247 - t238 * t251;
-    let t258 = t248 + t254 - t237 * t252;
-    let t259 = t249 - t238 * t252;
-    let t260 = t250 + t254 - t238 * t253;
-    let t261 = t227 + t225 * t238 - t226 * t237;
-    let t262 = t228 + t226 * t236 - t224 * t238;
-    let t263 = t229 + t224 * t237 - t225 * t236;
+    let t254 = p.m5 * fma(t238, t238, fma(t237, t237, t236 * t236));
+    let t255 = fma(-t236, t251, t245) + t254;
+    let t256 = fma(-t237, t251, t246);
+    let t257 = fma(-t238, t251, t247);
+    let t258 = fma(-t237, t252, t248 + t254);
+    let t259 = fma(-t238, t252, t249);
+    let t260 = fma(-t238, t253, t250 + t254);
+    let t261 = fma(-t226, t237, fma(t225, t238, t227));
+    let t262 = fma(-t224, t238, fma(t226, t236, t228));
+    let t263 = fma(-t225, t236, fma(t224, t237, t229));
     let t264 = t225 * t247;
     let t265 = t226 * t246;
     let t266 = t224 * t249;
     let t267 = p.m5 * t261;
     let t268 = p.m5 * t262;
     let t269 = p.m5 * t263;
-    let t270 = p.m5 * (t236 * t261 + t237 * t262 + t238 * t263);
-    let t271 = t51 * t59 - t48 * t62;
-    let t272 = t45 * t62 - t51 * t56;
-    let t273 = t48 * t56 - t45 * t59;
-    let t274 = t224 + dq6 * t45;
-    let t275 = t225 + dq6 * t48;
-    let t276 = t226 + dq6 * t51;
-    let t277 = t227 + dq6 * t271;
-    let t278 = t228 + dq6 * t272;
-    let t279 = t229 + dq6 * t273;
-    let t280 = t51 * t275 - t48 * t276;
-    let t281 = t45 * t276 - t51 * t274;
-    let t282 = t48 * t274 - t45 * t275;
-    let t283 = t273 * t275 - t272 * t276 + t51 * t278 - t48 * t279;
-    let t284 = t271 * t276 - t273 * t274 + t45 * t279 - t51 * t277;
-    let t285 = t272 * t274 - t271 * t275 + t48 * t277 - t45 * t278;
-    let t286 = t56 + p.c6x * t45 + p.c6y * t54 + p.c6z * t55;
-    let t287 = t59 + p.c6x * t48 + p.c6y * t57 + p.c6z * t58;
-    let t288 = t62 + p.c6x * t51 + p.c6y * t60 + p.c6z * t61;
-    let t289 = p.i6xx * t45 + p.i6xy * t54 + p.i6xz * t55;
-    let t290 = p.i6xy * t45 + p.i6yy * t54 + p.i6yz * t55;
-    let t291 = p.i6xz * t45 + p.i6yz * t54 + p.i6zz * t55;
-    let t292 = p.i6xx * t48 + p.i6xy * t57 + p.i6xz * t58;
-    let t293 = p.i6xy * t48 + p.i6yy * t57 + p.i6yz * t58;
-    let t294 = p.i6xz * t48 + p.i6yz * t57 + p.i6zz * t58;
-    let t295 = t45 * t289 + t54 * t290 + t55 * t291;
-    let t296 = t48 * t289 + t57 * t290 + t58 * t291;
-    let t297 = t51 * t289 + t60 * t290 + t61 * t291;
-    let t298 = t48 * t292 + t57 * t293 + t58 * t294;
-    let t299 = t51 * t292 + t60 * t293 + t61 * t294;
-    let t300 = t51 * (p.i6xx * t51 + p.i6xy * t60 + p.i6xz * t61)
-        + t60 * (p.i6xy * t51 + p.i6yy * t60 + p.i6yz * t61)
-        + t61 * (p.i6xz * t51 + p.i6yz * t60 + p.i6zz * t61);
+    let t270 = p.m5 * fma(t238, t263, fma(t237, t262, t236 * t261));
+    let t271 = fma(-t48, t62, t51 * t59);
+    let t272 = fma(-t51, t56, t45 * t62);
+    let t273 = fma(-t45, t59, t48 * t56);
+    let t274 = fma(dq6, t45, t224);
+    let t275 = fma(dq6, t48, t225);
+    let t276 = fma(dq6, t51, t226);
+    let t277 = fma(dq6, t271, t227);
+    let t278 = fma(dq6, t272, t228);
+    let t279 = fma(dq6, t273, t229);
+    let t280 = fma(-t48, t276, t51 * t275);
+    let t281 = fma(-t51, t274, t45 * t276);
+    let t282 = fma(-t45, t275, t48 * t274);
+    let t283 = fma(-t48, t279, fma(t51, t278, fma(-t272, t276, t273 * t275)));
+    let t284 = fma(-t51, t277, fma(t45, t279, fma(-t273, t274, t271 * t276)));
+    let t285 = fma(-t45, t278, fma(t48, t277, fma(-t271, t275, t272 * t274)));
+    let t286 = fma(p.c6z, t55, fma(p.c6y, t54, fma(p.c6x, t45, t56)));
+    let t287 = fma(p.c6z, t58, fma(p.c6y, t57, fma(p.c6x, t48, t59)));
+    let t288 = fma(p.c6z, t61, fma(p.c6y, t60, fma(p.c6x, t51, t62)));
+    let t289 = fma(p.i6xz, t55, fma(p.i6xy, t54, p.i6xx * t45));
+    let t290 = fma(p.i6yz, t55, fma(p.i6yy, t54, p.i6xy * t45));
+    let t291 = fma(p.i6zz, t55, fma(p.i6yz, t54, p.i6xz * t45));
+    let t292 = fma(p.i6xz, t58, fma(p.i6xy, t57, p.i6xx * t48));
+    let t293 = fma(p.i6yz, t58, fma(p.i6yy, t57, p.i6xy * t48));
+    let t294 = fma(p.i6zz, t58, fma(p.i6yz, t57, p.i6xz * t48));
+    let t295 = fma(t55, t291, fma(t54, t290, t45 * t289));
+    let t296 = fma(t58, t291, fma(t57, t290, t48 * t289));
+    let t297 = fma(t61, t291, fma(t60, t290, t51 * t289));
+    let t298 = fma(t58, t294, fma(t57, t293, t48 * t292));
+    let t299 = fma(t61, t294, fma(t60, t293, t51 * t292));
+    let t300 = fma(
+        t61,
+        fma(p.i6zz, t61, fma(p.i6yz, t60, p.i6xz * t51)),
+        fma(
+            t60,
+            fma(p.i6yz, t61, fma(p.i6yy, t60, p.i6xy * t51)),
+            t51 * fma(p.i6xz, t61, fma(p.i6xy, t60, p.i6xx * t51)),
+        ),
+    );
     let t301 = p.m6 * t286;
     let t302 = p.m6 * t287;
     let t303 = p.m6 * t288;
-    let t304 = p.m6 * (t286 * t286 + t287 * t287 + t288 * t288);
-    let t305 = t295 - t286 * t301 + t304;
-    let t306 = t296 - t287 * t301;
-    let t307 = t297 - t288 * t301;
-    let t308 = t298 + t304 - t287 * t302;
-    let t309 = t299 - t288 * t302;
-    let t310 = t300 + t304 - t288 * t303;
-    let t311 = t277 + t275 * t288 - t276 * t287;
-    let t312 = t278 + t276 * t286 - t274 * t288;
-    let t313 = t279 + t274 * t287 - t275 * t286;
+    let t304 = p.m6 * fma(t288, t288, fma(t287, t287, t286 * t286));
+    let t305 = fma(-t286, t301, t295) + t304;
+    let t306 = fma(-t287, t301, t296);
+    let t307 = fma(-t288, t301, t297);
+    let t308 = fma(-t287, t302, t298 + t304);
+    let t309 = fma(-t288, t302, t299);
+    let t310 = fma(-t288, t303, t300 + t304);
+    let t311 = fma(-t276, t287, fma(t275, t288, t277));
+    let t312 = fma(-t274, t288, fma(t276, t286, t278));
+    let t313 = fma(-t275, t286, fma(t274, t287, t279));
     let t314 = t275 * t297;
     let t315 = t276 * t296;
     let t316 = t274 * t299;
     let t317 = p.m6 * t311;
     let t318 = p.m6 * t312;
     let t319 = p.m6 * t313;
-    let t320 = p.m6 * (t286 * t311 + t287 * t312 + t288 * t313);
-    let t321 = 2.0 * t314 - 2.0 * t315 + 2.0 * t320 - 2.0 * t286 * t317;
-    let t322 = t276 * t295 - t274 * t297 + t275 * t299 - t276 * t298 - t287 * t317
-        - t286 * t318;
-    let t323 = t274 * t296 - t275 * t295 + t275 * t300 - t276 * t299 - t288 * t317
-        - t286 * t319;
-    let t324 = 2.0 * t315 - 2.0 * t316 + 2.0 * t320 - 2.0 * t287 * t318;
-    let t325 = t274 * t298 - t275 * t296 + t276 * t297 - t274 * t300 - t288 * t318
-        - t287 * t319;
-    let t326 = 2.0 * t316 - 2.0 * t314 + 2.0 * t320 - 2.0 * t288 * t319;
-    let t327 = t274 * t305 + t275 * t306 + t276 * t307 + t279 * t302 - t278 * t303;
-    let t328 = t274 * t306 + t275 * t308 + t276 * t309 + t277 * t303 - t279 * t301;
-    let t329 = t274 * t307 + t275 * t309 + t276 * t310 + t278 * t301 - t277 * t302;
-    let t330 = p.m6 * t277 - t276 * t302 + t275 * t303;
-    let t331 = p.m6 * t278 - t274 * t303 + t276 * t301;
-    let t332 = p.m6 * t279 - t275 * t301 + t274 * t302;
-    let t333 = t45 * t305 + t48 * t306 + t51 * t307 + t273 * t302 - t272 * t303;
-    let t334 = t45 * t306 + t48 * t308 + t51 * t309 + t271 * t303 - t273 * t301;
-    let t335 = t45 * t307 + t48 * t309 + t51 * t310 + t272 * t301 - t271 * t302;
-    let t336 = p.m6 * t271 - t51 * t302 + t48 * t303;
-    let t337 = p.m6 * t272 - t45 * t303 + t51 * t301;
-    let t338 = p.m6 * t273 - t48 * t301 + t45 * t302;
+    let t320 = p.m6 * fma(t288, t313, fma(t287, t312, t286 * t311));
+    let t321 = fma(-2.0 * t286, t317, fma(2.0, t320, fma(-2.0, t315, 2.0 * t314)));
+    let t0_f = fma(-t276, t298, fma(t275, t299, fma(-t274, t297, t276 * t295)));
+    let t322 = fma(-t286, t318, fma(-t287, t317, t0_f));
+    let t1_f = fma(-t276, t299, fma(t275, t300, fma(-t275, t295, t274 * t296)));
+    let t323 = fma(-t286, t319, fma(-t288, t317, t1_f));
+    let t324 = fma(-2.0 * t287, t318, fma(2.0, t320, fma(-2.0, t316, 2.0 * t315)));
+    let t2_f = fma(-t274, t300, fma(t276, t297, fma(-t275, t296, t274 * t298)));
+    let t325 = fma(-t287, t319, fma(-t288, t318, t2_f));
+    let t326 = fma(-2.0 * t288, t319, fma(2.0, t320, fma(-2.0, t314, 2.0 * t316)));
+    let t3_f = fma(t279, t302, fma(t276, t307, fma(t275, t306, t274 * t305)));
+    let t327 = fma(-t278, t303, t3_f);
+    let t4_f = fma(t277, t303, fma(t276, t309, fma(t275, t308, t274 * t306)));
+    let t328 = fma(-t279, t301, t4_f);
+    let t5_f = fma(t278, t301, fma(t276, t310, fma(t275, t309, t274 * t307)));
+    let t329 = fma(-t277, t302, t5_f);
+    let t330 = fma(t275, t303, fma(-t276, t302, p.m6 * t277));
+    let t331 = fma(t276, t301, fma(-t274, t303, p.m6 * t278));
+    let t332 = fma(t274, t302, fma(-t275, t301, p.m6 * t279));
+    let t6_f = fma(t273, t302, fma(t51, t307, fma(t48, t306, t45 * t305)));
+    let t333 = fma(-t272, t303, t6_f);
+    let t7_f = fma(t271, t303, fma(t51, t309, fma(t48, t308, t45 * t306)));
+    let t334 = fma(-t273, t301, t7_f);
+    let t8_f = fma(t272, t301, fma(t51, t310, fma(t48, t309, t45 * t307)));
+    let t335 = fma(-t271, t302, t8_f);
+    let t336 = fma(t48, t303, fma(-t51, t302, p.m6 * t271));
+    let t337 = fma(t51, t301, fma(-t45, t303, p.m6 * t272));
+    let t338 = fma(t45, t302, fma(-t48, t301, p.m6 * t273));
     let t339 = t45 * t321;
     let t340 = t48 * t322;
     let t341 = t51 * t323;
@@ -3902,30 +4901,39 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t375 = t45 * t332;
     let t376 = t45 * t331;
     let t377 = t48 * t330;
-    let t378 = t280 * t305 + t281 * t306 + t282 * t307 + t285 * t302 - t284 * t303
-        + 0.5 * t339 + 0.5 * t340 + 0.5 * t341 + 0.5 * t348 - 0.5 * t349 + 0.5 * t360
-        - 0.5 * t361 + 0.5 * t366 - 0.5 * t367;
-    let t379 = t280 * t306 + t281 * t308 + t282 * t309 + t283 * t303 - t285 * t301
-        + 0.5 * t342 + 0.5 * t343 + 0.5 * t344 + 0.5 * t350 - 0.5 * t351 + 0.5 * t362
-        - 0.5 * t363 + 0.5 * t368 - 0.5 * t369;
-    let t380 = t280 * t307 + t281 * t309 + t282 * t310 + t284 * t301 - t283 * t302
-        + 0.5 * t345 + 0.5 * t346 + 0.5 * t347 + 0.5 * t352 - 0.5 * t353 + 0.5 * t364
-        - 0.5 * t365 + 0.5 * t370 - 0.5 * t371;
-    let t381 = p.m6 * t283 - t282 * t302 + t281 * t303 - 0.5 * t354 + 0.5 * t355
-        + 0.5 * t372 - 0.5 * t373;
-    let t382 = p.m6 * t284 - t280 * t303 + t282 * t301 - 0.5 * t356 + 0.5 * t357
-        + 0.5 * t374 - 0.5 * t375;
-    let t383 = p.m6 * t285 - t281 * t301 + t280 * t302 - 0.5 * t358 + 0.5 * t359
-        + 0.5 * t376 - 0.5 * t377;
-    let t384 = 0.5 * t339 + 0.5 * t340 + 0.5 * t341 + 0.5 * t348 - 0.5 * t349
-        - 0.5 * t360 + 0.5 * t361 - 0.5 * t366 + 0.5 * t367;
-    let t385 = 0.5 * t342 + 0.5 * t343 + 0.5 * t344 + 0.5 * t350 - 0.5 * t351
-        - 0.5 * t362 + 0.5 * t363 - 0.5 * t368 + 0.5 * t369;
-    let t386 = 0.5 * t345 + 0.5 * t346 + 0.5 * t347 + 0.5 * t352 - 0.5 * t353
-        - 0.5 * t364 + 0.5 * t365 - 0.5 * t370 + 0.5 * t371;
-    let t387 = 0.5 * t355 - 0.5 * t354 - 0.5 * t372 + 0.5 * t373;
-    let t388 = 0.5 * t357 - 0.5 * t356 - 0.5 * t374 + 0.5 * t375;
-    let t389 = 0.5 * t359 - 0.5 * t358 - 0.5 * t376 + 0.5 * t377;
+    let t9_f = fma(t285, t302, fma(t282, t307, fma(t281, t306, t280 * t305)));
+    let t10_f = fma(0.5, t340, fma(0.5, t339, fma(-t284, t303, t9_f)));
+    let t11_f = fma(-0.5, t349, fma(0.5, t348, fma(0.5, t341, t10_f)));
+    let t12_f = fma(0.5, t366, fma(-0.5, t361, fma(0.5, t360, t11_f)));
+    let t378 = fma(-0.5, t367, t12_f);
+    let t13_f = fma(t283, t303, fma(t282, t309, fma(t281, t308, t280 * t306)));
+    let t14_f = fma(0.5, t343, fma(0.5, t342, fma(-t285, t301, t13_f)));
+    let t15_f = fma(-0.5, t351, fma(0.5, t350, fma(0.5, t344, t14_f)));
+    let t16_f = fma(0.5, t368, fma(-0.5, t363, fma(0.5, t362, t15_f)));
+    let t379 = fma(-0.5, t369, t16_f);
+    let t17_f = fma(t284, t301, fma(t282, t310, fma(t281, t309, t280 * t307)));
+    let t18_f = fma(0.5, t346, fma(0.5, t345, fma(-t283, t302, t17_f)));
+    let t19_f = fma(-0.5, t353, fma(0.5, t352, fma(0.5, t347, t18_f)));
+    let t20_f = fma(0.5, t370, fma(-0.5, t365, fma(0.5, t364, t19_f)));
+    let t380 = fma(-0.5, t371, t20_f);
+    let t21_f = fma(-0.5, t354, fma(t281, t303, fma(-t282, t302, p.m6 * t283)));
+    let t381 = fma(-0.5, t373, fma(0.5, t372, fma(0.5, t355, t21_f)));
+    let t22_f = fma(-0.5, t356, fma(t282, t301, fma(-t280, t303, p.m6 * t284)));
+    let t382 = fma(-0.5, t375, fma(0.5, t374, fma(0.5, t357, t22_f)));
+    let t23_f = fma(-0.5, t358, fma(t280, t302, fma(-t281, t301, p.m6 * t285)));
+    let t383 = fma(-0.5, t377, fma(0.5, t376, fma(0.5, t359, t23_f)));
+    let t24_f = fma(0.5, t348, fma(0.5, t341, fma(0.5, t340, 0.5 * t339)));
+    let t25_f = fma(0.5, t361, fma(-0.5, t360, fma(-0.5, t349, t24_f)));
+    let t384 = fma(0.5, t367, fma(-0.5, t366, t25_f));
+    let t26_f = fma(0.5, t350, fma(0.5, t344, fma(0.5, t343, 0.5 * t342)));
+    let t27_f = fma(0.5, t363, fma(-0.5, t362, fma(-0.5, t351, t26_f)));
+    let t385 = fma(0.5, t369, fma(-0.5, t368, t27_f));
+    let t28_f = fma(0.5, t352, fma(0.5, t347, fma(0.5, t346, 0.5 * t345)));
+    let t29_f = fma(0.5, t365, fma(-0.5, t364, fma(-0.5, t353, t28_f)));
+    let t386 = fma(0.5, t371, fma(-0.5, t370, t29_f));
+    let t387 = fma(0.5, t373, fma(-0.5, t372, fma(-0.5, t354, 0.5 * t355)));
+    let t388 = fma(0.5, t375, fma(-0.5, t374, fma(-0.5, t356, 0.5 * t357)));
+    let t389 = fma(0.5, t377, fma(-0.5, t376, fma(-0.5, t358, 0.5 * t359)));
     let t390 = t78;
     let t391 = t251 + t301;
     let t392 = t252 + t302;
@@ -3939,30 +4947,36 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t400 = t267 + t317;
     let t401 = t268 + t318;
     let t402 = t269 + t319;
-    let t403 = (2.0 * t264 - 2.0 * t265 + 2.0 * t270 - 2.0 * t236 * t267) + t321;
-    let t404 = (t226 * t245 - t224 * t247 + t225 * t249 - t226 * t248 - t237 * t267
-        - t236 * t268) + t322;
-    let t405 = (t224 * t246 - t225 * t245 + t225 * t250 - t226 * t249 - t238 * t267
-        - t236 * t269) + t323;
-    let t406 = (2.0 * t265 - 2.0 * t266 + 2.0 * t270 - 2.0 * t237 * t268) + t324;
-    let t407 = (t224 * t248 - t225 * t246 + t226 * t247 - t224 * t250 - t238 * t268
-        - t237 * t269) + t325;
-    let t408 = (2.0 * t266 - 2.0 * t264 + 2.0 * t270 - 2.0 * t238 * t269) + t326;
-    let t409 = (t224 * t255 + t225 * t256 + t226 * t257 + t229 * t252 - t228 * t253)
-        + t327;
-    let t410 = (t224 * t256 + t225 * t258 + t226 * t259 + t227 * t253 - t229 * t251)
-        + t328;
-    let t411 = (t224 * t257 + t225 * t259 + t226 * t260 + t228 * t251 - t227 * t252)
-        + t329;
-    let t412 = (p.m5 * t227 - t226 * t252 + t225 * t253) + t330;
-    let t413 = (p.m5 * t228 - t224 * t253 + t226 * t251) + t331;
-    let t414 = (p.m5 * t229 - t225 * t251 + t224 * t252) + t332;
-    let t415 = t37 * t394 + t40 * t395 + t43 * t396 + t223 * t392 - t222 * t393;
-    let t416 = t37 * t395 + t40 * t397 + t43 * t398 + t221 * t393 - t223 * t391;
-    let t417 = t37 * t396 + t40 * t398 + t43 * t399 + t222 * t391 - t221 * t392;
-    let t418 = t221 * t390 - t43 * t392 + t40 * t393;
-    let t419 = t222 * t390 - t37 * t393 + t43 * t391;
-    let t420 = t223 * t390 - t40 * t391 + t37 * t392;
+    let t403 = fma(-2.0 * t236, t267, fma(2.0, t270, fma(-2.0, t265, 2.0 * t264)))
+        + t321;
+    let t30_f = fma(-t226, t248, fma(t225, t249, fma(-t224, t247, t226 * t245)));
+    let t404 = fma(-t236, t268, fma(-t237, t267, t30_f)) + t322;
+    let t31_f = fma(-t226, t249, fma(t225, t250, fma(-t225, t245, t224 * t246)));
+    let t405 = fma(-t236, t269, fma(-t238, t267, t31_f)) + t323;
+    let t406 = fma(-2.0 * t237, t268, fma(2.0, t270, fma(-2.0, t266, 2.0 * t265)))
+        + t324;
+    let t32_f = fma(-t224, t250, fma(t226, t247, fma(-t225, t246, t224 * t248)));
+    let t407 = fma(-t237, t269, fma(-t238, t268, t32_f)) + t325;
+    let t408 = fma(-2.0 * t238, t269, fma(2.0, t270, fma(-2.0, t264, 2.0 * t266)))
+        + t326;
+    let t33_f = fma(t229, t252, fma(t226, t257, fma(t225, t256, t224 * t255)));
+    let t409 = fma(-t228, t253, t33_f) + t327;
+    let t34_f = fma(t227, t253, fma(t226, t259, fma(t225, t258, t224 * t256)));
+    let t410 = fma(-t229, t251, t34_f) + t328;
+    let t35_f = fma(t228, t251, fma(t226, t260, fma(t225, t259, t224 * t257)));
+    let t411 = fma(-t227, t252, t35_f) + t329;
+    let t412 = fma(t225, t253, fma(-t226, t252, p.m5 * t227)) + t330;
+    let t413 = fma(t226, t251, fma(-t224, t253, p.m5 * t228)) + t331;
+    let t414 = fma(t224, t252, fma(-t225, t251, p.m5 * t229)) + t332;
+    let t36_f = fma(t223, t392, fma(t43, t396, fma(t40, t395, t37 * t394)));
+    let t415 = fma(-t222, t393, t36_f);
+    let t37_f = fma(t221, t393, fma(t43, t398, fma(t40, t397, t37 * t395)));
+    let t416 = fma(-t223, t391, t37_f);
+    let t38_f = fma(t222, t391, fma(t43, t399, fma(t40, t398, t37 * t396)));
+    let t417 = fma(-t221, t392, t38_f);
+    let t418 = fma(t40, t393, fma(-t43, t392, t221 * t390));
+    let t419 = fma(t43, t391, fma(-t37, t393, t222 * t390));
+    let t420 = fma(t37, t392, fma(-t40, t391, t223 * t390));
     let t421 = t37 * t403;
     let t422 = t40 * t404;
     let t423 = t43 * t405;
@@ -4002,15 +5016,15 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t457 = t37 * t414;
     let t458 = t37 * t413;
     let t459 = t40 * t412;
-    let t460 = t233 * t390 - t232 * t392 + t231 * t393 - 0.5 * t436 + 0.5 * t437
-        + 0.5 * t454 - 0.5 * t455;
-    let t461 = t234 * t390 - t230 * t393 + t232 * t391 - 0.5 * t438 + 0.5 * t439
-        + 0.5 * t456 - 0.5 * t457;
-    let t462 = t235 * t390 - t231 * t391 + t230 * t392 - 0.5 * t440 + 0.5 * t441
-        + 0.5 * t458 - 0.5 * t459;
-    let t463 = 0.5 * t437 - 0.5 * t436 - 0.5 * t454 + 0.5 * t455;
-    let t464 = 0.5 * t439 - 0.5 * t438 - 0.5 * t456 + 0.5 * t457;
-    let t465 = 0.5 * t441 - 0.5 * t440 - 0.5 * t458 + 0.5 * t459;
+    let t39_f = fma(-0.5, t436, fma(t231, t393, fma(-t232, t392, t233 * t390)));
+    let t460 = fma(-0.5, t455, fma(0.5, t454, fma(0.5, t437, t39_f)));
+    let t40_f = fma(-0.5, t438, fma(t232, t391, fma(-t230, t393, t234 * t390)));
+    let t461 = fma(-0.5, t457, fma(0.5, t456, fma(0.5, t439, t40_f)));
+    let t41_f = fma(-0.5, t440, fma(t230, t392, fma(-t231, t391, t235 * t390)));
+    let t462 = fma(-0.5, t459, fma(0.5, t458, fma(0.5, t441, t41_f)));
+    let t463 = fma(0.5, t455, fma(-0.5, t454, fma(-0.5, t436, 0.5 * t437)));
+    let t464 = fma(0.5, t457, fma(-0.5, t456, fma(-0.5, t438, 0.5 * t439)));
+    let t465 = fma(0.5, t459, fma(-0.5, t458, fma(-0.5, t440, 0.5 * t441)));
     let t466 = p.m4 + t390;
     let t467 = t201 + t391;
     let t468 = t202 + t392;
@@ -4024,29 +5038,31 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t476 = t217 + t400;
     let t477 = t218 + t401;
     let t478 = t219 + t402;
-    let t479 = (2.0 * t214 - 2.0 * t215 + 2.0 * t220 - 2.0 * t187 * t217) + t403;
-    let t480 = (dq1 * t195 - t178 * t197 + t179 * t199 - dq1 * t198 - t188 * t217
-        - t187 * t218) + t404;
-    let t481 = (t178 * t196 - t179 * t195 + t179 * t200 - dq1 * t199 - t189 * t217
-        - t187 * t219) + t405;
-    let t482 = (2.0 * t215 - 2.0 * t216 + 2.0 * t220 - 2.0 * t188 * t218) + t406;
-    let t483 = (t178 * t198 - t179 * t196 + dq1 * t197 - t178 * t200 - t189 * t218
-        - t188 * t219) + t407;
-    let t484 = (t178 * t205 + t179 * t206 + dq1 * t207 + t182 * t202 - t181 * t203)
-        + t409;
-    let t485 = (t178 * t206 + t179 * t208 + dq1 * t209 + t180 * t203 - t182 * t201)
-        + t410;
-    let t486 = (t178 * t207 + t179 * t209 + dq1 * t210 + t181 * t201 - t180 * t202)
-        + t411;
-    let t487 = (p.m4 * t180 - dq1 * t202 + t179 * t203) + t412;
-    let t488 = (p.m4 * t181 - t178 * t203 + dq1 * t201) + t413;
-    let t489 = (p.m4 * t182 - t179 * t201 + t178 * t202) + t414;
-    let t490 = t18 * t470 + t17 * t471 + t177 * t468 - t176 * t469;
-    let t491 = t18 * t471 + t17 * t473 + t175 * t469 - t177 * t467;
-    let t492 = t18 * t472 + t17 * t474 + t176 * t467 - t175 * t468;
-    let t493 = t175 * t466 + t17 * t469;
-    let t494 = t176 * t466 - t18 * t469;
-    let t495 = t177 * t466 - t17 * t467 + t18 * t468;
+    let t479 = fma(-2.0 * t187, t217, fma(2.0, t220, fma(-2.0, t215, 2.0 * t214)))
+        + t403;
+    let t42_f = fma(-dq1, t198, fma(t179, t199, fma(-t178, t197, dq1 * t195)));
+    let t480 = fma(-t187, t218, fma(-t188, t217, t42_f)) + t404;
+    let t43_f = fma(-dq1, t199, fma(t179, t200, fma(-t179, t195, t178 * t196)));
+    let t481 = fma(-t187, t219, fma(-t189, t217, t43_f)) + t405;
+    let t482 = fma(-2.0 * t188, t218, fma(2.0, t220, fma(-2.0, t216, 2.0 * t215)))
+        + t406;
+    let t44_f = fma(-t178, t200, fma(dq1, t197, fma(-t179, t196, t178 * t198)));
+    let t483 = fma(-t188, t219, fma(-t189, t218, t44_f)) + t407;
+    let t45_f = fma(t182, t202, fma(dq1, t207, fma(t179, t206, t178 * t205)));
+    let t484 = fma(-t181, t203, t45_f) + t409;
+    let t46_f = fma(t180, t203, fma(dq1, t209, fma(t179, t208, t178 * t206)));
+    let t485 = fma(-t182, t201, t46_f) + t410;
+    let t47_f = fma(t181, t201, fma(dq1, t210, fma(t179, t209, t178 * t207)));
+    let t486 = fma(-t180, t202, t47_f) + t411;
+    let t487 = fma(t179, t203, fma(-dq1, t202, p.m4 * t180)) + t412;
+    let t488 = fma(dq1, t201, fma(-t178, t203, p.m4 * t181)) + t413;
+    let t489 = fma(t178, t202, fma(-t179, t201, p.m4 * t182)) + t414;
+    let t490 = fma(-t176, t469, fma(t177, t468, fma(t17, t471, t18 * t470)));
+    let t491 = fma(-t177, t467, fma(t175, t469, fma(t17, t473, t18 * t471)));
+    let t492 = fma(-t175, t468, fma(t176, t467, fma(t17, t474, t18 * t472)));
+    let t493 = fma(t17, t469, t175 * t466);
+    let t494 = fma(-t18, t469, t176 * t466);
+    let t495 = fma(t18, t468, fma(-t17, t467, t177 * t466));
     let t496 = t18 * t479;
     let t497 = t17 * t480;
     let t498 = t18 * t480;
@@ -4077,11 +5093,13 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t523 = t18 * t489;
     let t524 = t18 * t488;
     let t525 = t17 * t487;
-    let t526 = t184 * t466 - t183 * t468 + t90 * t469 + 0.5 * t508 + 0.5 * t522;
-    let t527 = t185 * t466 - t89 * t469 + t183 * t467 - 0.5 * t509 - 0.5 * t523;
-    let t528 = 0.5 * t508 - 0.5 * t522;
-    let t529 = 0.5 * t523 - 0.5 * t509;
-    let t530 = 0.5 * t511 - 0.5 * t510 - 0.5 * t524 + 0.5 * t525;
+    let t48_f = fma(0.5, t508, fma(t90, t469, fma(-t183, t468, t184 * t466)));
+    let t526 = fma(0.5, t522, t48_f);
+    let t49_f = fma(-0.5, t509, fma(t183, t467, fma(-t89, t469, t185 * t466)));
+    let t527 = fma(-0.5, t523, t49_f);
+    let t528 = fma(-0.5, t522, 0.5 * t508);
+    let t529 = fma(-0.5, t509, 0.5 * t523);
+    let t530 = fma(0.5, t525, fma(-0.5, t524, fma(-0.5, t510, 0.5 * t511)));
     let t531 = p.m3 + t466;
     let t532 = t155 + t467;
     let t533 = t156 + t468;
@@ -4095,29 +5113,31 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t541 = t171 + t476;
     let t542 = t172 + t477;
     let t543 = t173 + t478;
-    let t544 = (2.0 * t168 - 2.0 * t169 + 2.0 * t174 - 2.0 * t141 * t171) + t479;
-    let t545 = (dq1 * t149 - t132 * t151 + t133 * t153 - dq1 * t152 - t142 * t171
-        - t141 * t172) + t480;
-    let t546 = (t132 * t150 - t133 * t149 + t133 * t154 - dq1 * t153 - t143 * t171
-        - t141 * t173) + t481;
-    let t547 = (2.0 * t169 - 2.0 * t170 + 2.0 * t174 - 2.0 * t142 * t172) + t482;
-    let t548 = (t132 * t152 - t133 * t150 + dq1 * t151 - t132 * t154 - t143 * t172
-        - t142 * t173) + t483;
-    let t549 = (t132 * t159 + t133 * t160 + dq1 * t161 + t136 * t156 - t135 * t157)
-        + t484;
-    let t550 = (t132 * t160 + t133 * t162 + dq1 * t163 + t134 * t157 - t136 * t155)
-        + t485;
-    let t551 = (t132 * t161 + t133 * t163 + dq1 * t164 + t135 * t155 - t134 * t156)
-        + t486;
-    let t552 = (p.m3 * t134 - dq1 * t156 + t133 * t157) + t487;
-    let t553 = (p.m3 * t135 - t132 * t157 + dq1 * t155) + t488;
-    let t554 = (p.m3 * t136 - t133 * t155 + t132 * t156) + t489;
-    let t555 = t18 * t535 + t17 * t536 + t131 * t533 - t130 * t534;
-    let t556 = t18 * t536 + t17 * t538 + t129 * t534 - t131 * t532;
-    let t557 = t18 * t537 + t17 * t539 + t130 * t532 - t129 * t533;
-    let t558 = t129 * t531 + t17 * t534;
-    let t559 = t130 * t531 - t18 * t534;
-    let t560 = t131 * t531 - t17 * t532 + t18 * t533;
+    let t544 = fma(-2.0 * t141, t171, fma(2.0, t174, fma(-2.0, t169, 2.0 * t168)))
+        + t479;
+    let t50_f = fma(-dq1, t152, fma(t133, t153, fma(-t132, t151, dq1 * t149)));
+    let t545 = fma(-t141, t172, fma(-t142, t171, t50_f)) + t480;
+    let t51_f = fma(-dq1, t153, fma(t133, t154, fma(-t133, t149, t132 * t150)));
+    let t546 = fma(-t141, t173, fma(-t143, t171, t51_f)) + t481;
+    let t547 = fma(-2.0 * t142, t172, fma(2.0, t174, fma(-2.0, t170, 2.0 * t169)))
+        + t482;
+    let t52_f = fma(-t132, t154, fma(dq1, t151, fma(-t133, t150, t132 * t152)));
+    let t548 = fma(-t142, t173, fma(-t143, t172, t52_f)) + t483;
+    let t53_f = fma(t136, t156, fma(dq1, t161, fma(t133, t160, t132 * t159)));
+    let t549 = fma(-t135, t157, t53_f) + t484;
+    let t54_f = fma(t134, t157, fma(dq1, t163, fma(t133, t162, t132 * t160)));
+    let t550 = fma(-t136, t155, t54_f) + t485;
+    let t55_f = fma(t135, t155, fma(dq1, t164, fma(t133, t163, t132 * t161)));
+    let t551 = fma(-t134, t156, t55_f) + t486;
+    let t552 = fma(t133, t157, fma(-dq1, t156, p.m3 * t134)) + t487;
+    let t553 = fma(dq1, t155, fma(-t132, t157, p.m3 * t135)) + t488;
+    let t554 = fma(t132, t156, fma(-t133, t155, p.m3 * t136)) + t489;
+    let t555 = fma(-t130, t534, fma(t131, t533, fma(t17, t536, t18 * t535)));
+    let t556 = fma(-t131, t532, fma(t129, t534, fma(t17, t538, t18 * t536)));
+    let t557 = fma(-t129, t533, fma(t130, t532, fma(t17, t539, t18 * t537)));
+    let t558 = fma(t17, t534, t129 * t531);
+    let t559 = fma(-t18, t534, t130 * t531);
+    let t560 = fma(t18, t533, fma(-t17, t532, t131 * t531));
     let t561 = t18 * t544;
     let t562 = t17 * t545;
     let t563 = t18 * t545;
@@ -4144,8 +5164,8 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t584 = t130 * t552;
     let t585 = t17 * t554;
     let t586 = t18 * t554;
-    let t587 = 0.5 * t573 - 0.5 * t585;
-    let t588 = 0.5 * t586 - 0.5 * t574;
+    let t587 = fma(-0.5, t585, 0.5 * t573);
+    let t588 = fma(-0.5, t574, 0.5 * t586);
     let t589 = p.m2 + t531;
     let t590 = t109 + t532;
     let t591 = t110 + t533;
@@ -4155,293 +5175,554 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t595 = t117 + t539;
     let t596 = t118 + t540;
     let t597 = t127 + t543;
-    let t598 = (dq1 * t103 - t85 * t105 + t86 * t107 - dq1 * t106 - t96 * t125
-        - t95 * t126) + t545;
-    let t599 = (t85 * t115 + t86 * t117 + dq1 * t118 + t88 * t109 - t87 * t110) + t551;
-    let t600 = (t85 * t110 - t86 * t109) + t554;
-    let t601 = t18 * (t113 + t535) + t17 * t593 - t84 * t592;
-    let t602 = t18 * t593 + t17 * (t116 + t538) + t83 * t592;
-    let t603 = t18 * t594 + t17 * t595 + t84 * t590 - t83 * t591;
-    let t604 = t83 * t589 + t17 * t592;
-    let t605 = t84 * t589 - t18 * t592;
-    let t606 = t18
-        * ((t85 * t104 - t86 * t103 + t86 * t108 - dq1 * t107 - t97 * t125 - t95 * t127)
-            + t546);
-    let t607 = t17
-        * ((t85 * t106 - t86 * t104 + dq1 * t105 - t85 * t108 - t97 * t126 - t96 * t127)
-            + t548);
+    let t56_f = fma(-dq1, t106, fma(t86, t107, fma(-t85, t105, dq1 * t103)));
+    let t598 = fma(-t95, t126, fma(-t96, t125, t56_f)) + t545;
+    let t57_f = fma(t88, t109, fma(dq1, t118, fma(t86, t117, t85 * t115)));
+    let t599 = fma(-t87, t110, t57_f) + t551;
+    let t600 = fma(-t86, t109, t85 * t110) + t554;
+    let t601 = fma(-t84, t592, fma(t17, t593, t18 * (t113 + t535)));
+    let t602 = fma(t83, t592, fma(t17, t116 + t538, t18 * t593));
+    let t603 = fma(-t83, t591, fma(t84, t590, fma(t17, t595, t18 * t594)));
+    let t604 = fma(t17, t592, t83 * t589);
+    let t605 = fma(-t18, t592, t84 * t589);
+    let t58_f = fma(-dq1, t107, fma(t86, t108, fma(-t86, t103, t85 * t104)));
+    let t606 = t18 * (fma(-t95, t127, fma(-t97, t125, t58_f)) + t546);
+    let t59_f = fma(-t85, t108, fma(dq1, t105, fma(-t86, t104, t85 * t106)));
+    let t607 = t17 * (fma(-t96, t127, fma(-t97, t126, t59_f)) + t548);
     let t608 = t84 * (t125 + t541);
     let t609 = t83 * (t126 + t542);
-    let t610 = t18 * ((t85 * t114 + t86 * t116 + dq1 * t117 + t87 * t111) + t550);
-    let t611 = t17 * ((t85 * t113 + t86 * t114 + dq1 * t115 - t88 * t111) + t549);
-    let t612 = t83 * ((p.m2 * t88 - t85 * t111 + dq1 * t109) + t553);
-    let t613 = t84 * ((p.m2 * t87 - dq1 * t110 + t86 * t111) + t552);
-    let t614 = (p.i1zz + p.m1 * (t80 * t80 + t81 * t81 + t82 * t82) - t82 * (p.m1 * t82))
-        + t596;
+    let t610 = t18 * (fma(t87, t111, fma(dq1, t117, fma(t86, t116, t85 * t114))) + t550);
+    let t611 = t17
+        * (fma(-t88, t111, fma(dq1, t115, fma(t86, t114, t85 * t113))) + t549);
+    let t612 = t83 * (fma(dq1, t109, fma(-t85, t111, p.m2 * t88)) + t553);
+    let t613 = t84 * (fma(t86, t111, fma(-dq1, t110, p.m2 * t87)) + t552);
+    let t614 = fma(
+        -t82,
+        p.m1 * t82,
+        fma(p.m1, fma(t82, t82, fma(t81, t81, t80 * t80)), p.i1zz),
+    ) + t596;
     let t615 = t18 * t555;
     let t616 = t17 * t556;
     let t617 = t18 * t490;
     let t618 = t17 * t491;
-    let t619 = t18
-        * (t89 * t470 + t90 * t471 + t183 * t472 + t186 * t468 - t185 * t469 + 0.5 * t496
-            + 0.5 * t497 + 0.5 * t502 - 0.5 * t503 + 0.5 * t512 + 0.5 * t516
-            - 0.5 * t517);
-    let t620 = t17
-        * (t89 * t471 + t90 * t473 + t183 * t474 + t184 * t469 - t186 * t467 + 0.5 * t498
-            + 0.5 * t499 + 0.5 * t504 - 0.5 * t505 - 0.5 * t513 + 0.5 * t518
-            - 0.5 * t519);
+    let t60_f = fma(t186, t468, fma(t183, t472, fma(t90, t471, t89 * t470)));
+    let t61_f = fma(0.5, t497, fma(0.5, t496, fma(-t185, t469, t60_f)));
+    let t62_f = fma(0.5, t512, fma(-0.5, t503, fma(0.5, t502, t61_f)));
+    let t619 = t18 * fma(-0.5, t517, fma(0.5, t516, t62_f));
+    let t63_f = fma(t184, t469, fma(t183, t474, fma(t90, t473, t89 * t471)));
+    let t64_f = fma(0.5, t499, fma(0.5, t498, fma(-t186, t467, t63_f)));
+    let t65_f = fma(-0.5, t513, fma(-0.5, t505, fma(0.5, t504, t64_f)));
+    let t620 = t17 * fma(-0.5, t519, fma(0.5, t518, t65_f));
     let t621 = t18 * t415;
     let t622 = t17 * t416;
-    let t623 = t18
-        * (t230 * t394 + t231 * t395 + t232 * t396 + t235 * t392 - t234 * t393
-            + 0.5 * t421 + 0.5 * t422 + 0.5 * t423 + 0.5 * t430 - 0.5 * t431 + 0.5 * t442
-            - 0.5 * t443 + 0.5 * t448 - 0.5 * t449);
-    let t624 = t17
-        * (t230 * t395 + t231 * t397 + t232 * t398 + t233 * t393 - t235 * t391
-            + 0.5 * t424 + 0.5 * t425 + 0.5 * t426 + 0.5 * t432 - 0.5 * t433 + 0.5 * t444
-            - 0.5 * t445 + 0.5 * t450 - 0.5 * t451);
+    let t66_f = fma(t235, t392, fma(t232, t396, fma(t231, t395, t230 * t394)));
+    let t67_f = fma(0.5, t422, fma(0.5, t421, fma(-t234, t393, t66_f)));
+    let t68_f = fma(-0.5, t431, fma(0.5, t430, fma(0.5, t423, t67_f)));
+    let t69_f = fma(0.5, t448, fma(-0.5, t443, fma(0.5, t442, t68_f)));
+    let t623 = t18 * fma(-0.5, t449, t69_f);
+    let t70_f = fma(t233, t393, fma(t232, t398, fma(t231, t397, t230 * t395)));
+    let t71_f = fma(0.5, t425, fma(0.5, t424, fma(-t235, t391, t70_f)));
+    let t72_f = fma(-0.5, t433, fma(0.5, t432, fma(0.5, t426, t71_f)));
+    let t73_f = fma(0.5, t450, fma(-0.5, t445, fma(0.5, t444, t72_f)));
+    let t624 = t17 * fma(-0.5, t451, t73_f);
     let t625 = t18 * t333;
     let t626 = t17 * t334;
     let t627 = t18 * t378;
     let t628 = t17 * t379;
     let t629 = t89 * t555;
     let t630 = t90 * t556;
-    let t631 = t18
-        * (0.5 * t561 + 0.5 * t562 + 0.5 * t567 - 0.5 * t568 - 0.5 * t575 - 0.5 * t579
-            + 0.5 * t580);
-    let t632 = t17
-        * (0.5 * t563 + 0.5 * t564 + 0.5 * t569 - 0.5 * t570 + 0.5 * t576 - 0.5 * t581
-            + 0.5 * t582);
+    let t74_f = fma(-0.5, t568, fma(0.5, t567, fma(0.5, t562, 0.5 * t561)));
+    let t631 = t18 * fma(0.5, t580, fma(-0.5, t579, fma(-0.5, t575, t74_f)));
+    let t75_f = fma(-0.5, t570, fma(0.5, t569, fma(0.5, t564, 0.5 * t563)));
+    let t632 = t17 * fma(0.5, t582, fma(-0.5, t581, fma(0.5, t576, t75_f)));
     let t633 = t89 * t490;
     let t634 = t90 * t491;
-    let t635 = t18
-        * (0.5 * t496 + 0.5 * t497 + 0.5 * t502 - 0.5 * t503 - 0.5 * t512 - 0.5 * t516
-            + 0.5 * t517);
-    let t636 = t17
-        * (0.5 * t498 + 0.5 * t499 + 0.5 * t504 - 0.5 * t505 + 0.5 * t513 - 0.5 * t518
-            + 0.5 * t519);
+    let t76_f = fma(-0.5, t503, fma(0.5, t502, fma(0.5, t497, 0.5 * t496)));
+    let t635 = t18 * fma(0.5, t517, fma(-0.5, t516, fma(-0.5, t512, t76_f)));
+    let t77_f = fma(-0.5, t505, fma(0.5, t504, fma(0.5, t499, 0.5 * t498)));
+    let t636 = t17 * fma(0.5, t519, fma(-0.5, t518, fma(0.5, t513, t77_f)));
     let t637 = t89 * t415;
     let t638 = t90 * t416;
-    let t639 = t18
-        * (0.5 * t421 + 0.5 * t422 + 0.5 * t423 + 0.5 * t430 - 0.5 * t431 - 0.5 * t442
-            + 0.5 * t443 - 0.5 * t448 + 0.5 * t449);
-    let t640 = t17
-        * (0.5 * t424 + 0.5 * t425 + 0.5 * t426 + 0.5 * t432 - 0.5 * t433 - 0.5 * t444
-            + 0.5 * t445 - 0.5 * t450 + 0.5 * t451);
+    let t78_f = fma(0.5, t430, fma(0.5, t423, fma(0.5, t422, 0.5 * t421)));
+    let t79_f = fma(0.5, t443, fma(-0.5, t442, fma(-0.5, t431, t78_f)));
+    let t639 = t18 * fma(0.5, t449, fma(-0.5, t448, t79_f));
+    let t80_f = fma(0.5, t432, fma(0.5, t426, fma(0.5, t425, 0.5 * t424)));
+    let t81_f = fma(0.5, t445, fma(-0.5, t444, fma(-0.5, t433, t80_f)));
+    let t640 = t17 * fma(0.5, t451, fma(-0.5, t450, t81_f));
     let t641 = t89 * t333;
     let t642 = t90 * t334;
     let t643 = t18 * t384;
     let t644 = t17 * t385;
     let t645 = t5
-        * (p.g * t7 * (p.m6 * t67 - t77) + p.g * p.m6 * t8 * t66
-            + p.g * (p.o5x * (-p.m5 - p.m6) - t69));
+        * fma(
+            p.g,
+            fma(p.o5x, -p.m5 - p.m6, -t69),
+            fma(p.g * p.m6 * t8, t66, p.g * t7 * fma(p.m6, t67, -t77)),
+        );
     let t646 = p.g * t6 * t72;
-    let t647 = t3 * (t645 + t646 + p.g * (p.o4x * t73 - t74));
-    let t648 = p.g * t7 * (p.m6 * t11 + t77) + p.g * p.m6 * t8 * t14
-        + p.g * (t69 + p.o5x * t78);
+    let t647 = t3 * fma(p.g, fma(p.o4x, t73, -t74), t645 + t646);
+    let t648 = fma(
+        p.g,
+        fma(p.o5x, t78, t69),
+        fma(p.g * p.m6 * t8, t14, p.g * t7 * fma(p.m6, t11, t77)),
+    );
     let t649 = t6 * t648;
     let t650 = p.g * t5 * t72;
-    let t651 = t649 + t650 + p.g * (p.o4z * t73 - p.m3 * p.c3z);
+    let t651 = fma(p.g, fma(-p.m3, p.c3z, p.o4z * t73), t649 + t650);
     let t652 = t4 * t651;
     let t653 = t3 * t651;
     let t654 = t5 * t648;
-    let t655 = p.g * t6 * (t70 + t71 + p.m6 * t68);
-    let t656 = t4 * (t654 + t655 + p.g * (t74 + p.o4x * (p.m4 + p.m5 + p.m6)));
+    let t655 = p.g * t6 * fma(p.m6, t68, t70 + t71);
+    let t656 = t4 * fma(p.g, fma(p.o4x, p.m4 + p.m5 + p.m6, t74), t654 + t655);
     let t657 = t649 + t650;
-    let t658 = p.g * p.m6 * t6 * t14 + p.g * p.m6 * t5 * t8 * t65;
+    let t658 = fma(p.g * p.m6 * t5 * t8, t65, p.g * p.m6 * t6 * t14);
     let t659 = 1.0 / t614;
     let t660 = t603 * t659;
     let t661 = t557 * t659;
     let t662 = t492 * t659;
     let t663 = t417 * t659;
     let t664 = t335 * t659;
-    let t665 = t18 * t601 + t17 * t602 + t83 * t604 + t84 * t605 - t614 * t660 * t660;
+    let t82_f = fma(t84, t605, fma(t83, t604, fma(t17, t602, t18 * t601)));
+    let t665 = fma(-t614 * t660, t660, t82_f);
     let t666 = 1.0 / t665;
-    let t667 = t666 * (t615 + t616 + t83 * t558 + t84 * t559 - t614 * t660 * t661);
-    let t668 = t666 * (t617 + t618 + t83 * t493 + t84 * t494 - t614 * t660 * t662);
-    let t669 = t666 * (t621 + t622 + t83 * t418 + t84 * t419 - t614 * t660 * t663);
-    let t670 = t666 * (t625 + t626 + t83 * t336 + t84 * t337 - t614 * t660 * t664);
-    let t671 = t615 + t616 + t129 * t558 + t130 * t559 + t131 * t560 - t614 * t661 * t661
-        - t665 * t667 * t667;
+    let t667 = t666
+        * fma(-t614 * t660, t661, fma(t84, t559, fma(t83, t558, t615 + t616)));
+    let t668 = t666
+        * fma(-t614 * t660, t662, fma(t84, t494, fma(t83, t493, t617 + t618)));
+    let t669 = t666
+        * fma(-t614 * t660, t663, fma(t84, t419, fma(t83, t418, t621 + t622)));
+    let t670 = t666
+        * fma(-t614 * t660, t664, fma(t84, t337, fma(t83, t336, t625 + t626)));
+    let t83_f = fma(t131, t560, fma(t130, t559, fma(t129, t558, t615 + t616)));
+    let t671 = fma(-t665 * t667, t667, fma(-t614 * t661, t661, t83_f));
     let t672 = 1.0 / t671;
-    let t673 = t672
-        * (t617 + t618 + t129 * t493 + t130 * t494 + t131 * t495 - t614 * t661 * t662
-            - t665 * t667 * t668);
-    let t674 = t672
-        * (t621 + t622 + t129 * t418 + t130 * t419 + t131 * t420 - t614 * t661 * t663
-            - t665 * t667 * t669);
-    let t675 = t672
-        * (t625 + t626 + t129 * t336 + t130 * t337 + t131 * t338 - t614 * t661 * t664
-            - t665 * t667 * t670);
-    let t676 = t617 + t618 + t175 * t493 + t176 * t494 + t177 * t495 - t614 * t662 * t662
-        - t665 * t668 * t668 - t671 * t673 * t673;
+    let t84_f = fma(t131, t495, fma(t130, t494, fma(t129, t493, t617 + t618)));
+    let t673 = t672 * fma(-t665 * t667, t668, fma(-t614 * t661, t662, t84_f));
+    let t85_f = fma(t131, t420, fma(t130, t419, fma(t129, t418, t621 + t622)));
+    let t674 = t672 * fma(-t665 * t667, t669, fma(-t614 * t661, t663, t85_f));
+    let t86_f = fma(t131, t338, fma(t130, t337, fma(t129, t336, t625 + t626)));
+    let t675 = t672 * fma(-t665 * t667, t670, fma(-t614 * t661, t664, t86_f));
+    let t87_f = fma(t177, t495, fma(t176, t494, fma(t175, t493, t617 + t618)));
+    let t676 = fma(
+        -t671 * t673,
+        t673,
+        fma(-t665 * t668, t668, fma(-t614 * t662, t662, t87_f)),
+    );
     let t677 = 1.0 / t676;
+    let t88_f = fma(t177, t420, fma(t176, t419, fma(t175, t418, t621 + t622)));
     let t678 = t677
-        * (t621 + t622 + t175 * t418 + t176 * t419 + t177 * t420 - t614 * t662 * t663
-            - t665 * t668 * t669 - t671 * t673 * t674);
+        * fma(
+            -t671 * t673,
+            t674,
+            fma(-t665 * t668, t669, fma(-t614 * t662, t663, t88_f)),
+        );
+    let t89_f = fma(t177, t338, fma(t176, t337, fma(t175, t336, t625 + t626)));
     let t679 = t677
-        * (t625 + t626 + t175 * t336 + t176 * t337 + t177 * t338 - t614 * t662 * t664
-            - t665 * t668 * t670 - t671 * t673 * t675);
-    let t680 = t37 * t415 + t40 * t416 + t43 * t417 + t221 * t418 + t222 * t419
-        + t223 * t420 - t614 * t663 * t663 - t665 * t669 * t669 - t671 * t674 * t674
-        - t676 * t678 * t678;
+        * fma(
+            -t671 * t673,
+            t675,
+            fma(-t665 * t668, t670, fma(-t614 * t662, t664, t89_f)),
+        );
+    let t90_f = fma(t221, t418, fma(t43, t417, fma(t40, t416, t37 * t415)));
+    let t91_f = fma(-t614 * t663, t663, fma(t223, t420, fma(t222, t419, t90_f)));
+    let t680 = fma(
+        -t676 * t678,
+        t678,
+        fma(-t671 * t674, t674, fma(-t665 * t669, t669, t91_f)),
+    );
     let t681 = 1.0 / t680;
+    let t92_f = fma(t221, t336, fma(t43, t335, fma(t40, t334, t37 * t333)));
+    let t93_f = fma(-t614 * t663, t664, fma(t223, t338, fma(t222, t337, t92_f)));
     let t682 = t681
-        * (t37 * t333 + t40 * t334 + t43 * t335 + t221 * t336 + t222 * t337 + t223 * t338
-            - t614 * t663 * t664 - t665 * t669 * t670 - t671 * t674 * t675
-            - t676 * t678 * t679);
-    let t683 = u[0]
-        - dq1
-            * (0.5
-                * (2.0 * p.m1 * (t80 * (-dq1 * t81) + t81 * (dq1 * t80))
-                    + ((2.0 * t124 - 2.0 * t122 + 2.0 * t128 - 2.0 * t97 * t127)
-                        + ((2.0 * t170 - 2.0 * t168 + 2.0 * t174 - 2.0 * t143 * t173)
-                            + ((2.0 * t216 - 2.0 * t214 + 2.0 * t220 - 2.0 * t189 * t219)
-                                + t408)))))
-        - dq2
-            * (t89 * t594 + t90 * t595 + t91 * t596 + t93 * t590 - t92 * t591
-                + 0.5 * t606 + 0.5 * t607 + 0.5 * t608 - 0.5 * t609 + 0.5 * t610
-                - 0.5 * t611 + 0.5 * t612 - 0.5 * t613)
-        - dq3
-            * (t89 * t537 + t90 * t539 + t137 * t540 + t139 * t532 - t138 * t533
-                + 0.5 * t565 + 0.5 * t566 + 0.5 * t571 - 0.5 * t572 + 0.5 * t577
-                - 0.5 * t578 + 0.5 * t583 - 0.5 * t584)
-        - dq4
-            * (t89 * t472 + t90 * t474 + t183 * t475 + t185 * t467 - t184 * t468
-                + 0.5 * t500 + 0.5 * t501 + 0.5 * t506 - 0.5 * t507 + 0.5 * t514
-                - 0.5 * t515 + 0.5 * t520 - 0.5 * t521)
-        - dq5
-            * (t230 * t396 + t231 * t398 + t232 * t399 + t234 * t391 - t233 * t392
-                + 0.5 * t427 + 0.5 * t428 + 0.5 * t429 + 0.5 * t434 - 0.5 * t435
-                + 0.5 * t446 - 0.5 * t447 + 0.5 * t452 - 0.5 * t453) - dq6 * t380;
-    let t684 = u[1]
-        - t1
-            * (t647 + t652 + p.g * (p.o3x * (-p.m3 - p.m4 - p.m5 - p.m6) - p.m2 * p.c2x))
-        - t2 * (t653 + t656 - p.g * p.m2 * p.c2z)
-        - dq1
-            * (0.5 * t606 + 0.5 * t607 + 0.5 * t608 - 0.5 * t609 - 0.5 * t610
-                + 0.5 * t611 - 0.5 * t612 + 0.5 * t613)
-        - dq2
-            * (t89 * t601 + t90 * t602 + t91 * t603 + t92 * t604 + t93 * t605
-                + t94 * (t18 * t591 - t17 * t590)
-                + t18
-                    * (0.5 * t18
-                        * ((2.0 * t122 - 2.0 * t123 + 2.0 * t128 - 2.0 * t95 * t125)
-                            + t544) + 0.5 * t17 * t598 - 0.5 * t84 * t597
-                        - 0.5 * t17 * t599 - 0.5 * t84 * t600)
-                + t17
-                    * (0.5 * t18 * t598
-                        + 0.5 * t17
-                            * ((2.0 * t123 - 2.0 * t124 + 2.0 * t128 - 2.0 * t96 * t126)
-                                + t547) + 0.5 * t83 * t597 + 0.5 * t18 * t599
-                        + 0.5 * t83 * t600) + t83 * (0.5 * t17 * t597 - 0.5 * t17 * t600)
-                + t84 * (0.5 * t18 * t600 - 0.5 * t18 * t597))
-        - dq3
-            * (t18
-                * (t89 * t535 + t90 * t536 + t137 * t537 + t140 * t533 - t139 * t534
-                    + 0.5 * t561 + 0.5 * t562 + 0.5 * t567 - 0.5 * t568 + 0.5 * t575
-                    + 0.5 * t579 - 0.5 * t580)
-                + t17
-                    * (t89 * t536 + t90 * t538 + t137 * t539 + t138 * t534 - t140 * t532
-                        + 0.5 * t563 + 0.5 * t564 + 0.5 * t569 - 0.5 * t570 - 0.5 * t576
-                        + 0.5 * t581 - 0.5 * t582)
-                + t83
-                    * (t138 * t531 - t137 * t533 + t90 * t534 + 0.5 * t573 + 0.5 * t585)
-                + t84
-                    * (t139 * t531 - t89 * t534 + t137 * t532 - 0.5 * t574 - 0.5 * t586))
-        - dq4 * (t619 + t620 + t83 * t526 + t84 * t527)
-        - dq5 * (t623 + t624 + t83 * t460 + t84 * t461)
-        - dq6 * (t627 + t628 + t83 * t381 + t84 * t382) - t660 * t683;
-    let t685 = u[2] - t1 * (t647 + t652) - t2 * (t653 + t656)
-        - dq1
-            * (0.5 * t565 + 0.5 * t566 + 0.5 * t571 - 0.5 * t572 - 0.5 * t577
-                + 0.5 * t578 - 0.5 * t583 + 0.5 * t584)
-        - dq2
-            * (t629 + t630 + t91 * t557 + t92 * t558 + t93 * t559 + t94 * t560 + t631
-                + t632 + t83 * t587 + t84 * t588)
-        - dq3
-            * (t629 + t630 + t631 + t632 + t137 * t557 + t138 * t558 + t139 * t559
-                + t140 * t560 + t129 * t587 + t130 * t588
-                + t131
-                    * (0.5 * t18 * t542 - 0.5 * t17 * t541 - 0.5 * t18 * t553
-                        + 0.5 * t17 * t552))
-        - dq4
-            * (t619 + t620 + t129 * t526 + t130 * t527
-                + t131
-                    * (t186 * t466 - t90 * t467 + t89 * t468 - 0.5 * t510 + 0.5 * t511
-                        + 0.5 * t524 - 0.5 * t525))
-        - dq5 * (t623 + t624 + t129 * t460 + t130 * t461 + t131 * t462)
-        - dq6 * (t627 + t628 + t129 * t381 + t130 * t382 + t131 * t383) - t661 * t683
-        - t667 * t684;
-    let t686 = u[3] - t1 * (t3 * (t645 + t646) + t4 * t657)
-        - t2 * (t3 * t657 + t4 * (t654 + t655))
-        - dq1
-            * (0.5 * t500 + 0.5 * t501 + 0.5 * t506 - 0.5 * t507 - 0.5 * t514
-                + 0.5 * t515 - 0.5 * t520 + 0.5 * t521)
-        - dq2
-            * (t633 + t634 + t91 * t492 + t92 * t493 + t93 * t494 + t94 * t495 + t635
-                + t636 + t83 * t528 + t84 * t529)
-        - dq3
-            * (t633 + t634 + t635 + t636 + t137 * t492 + t138 * t493 + t139 * t494
-                + t140 * t495 + t129 * t528 + t130 * t529 + t131 * t530)
-        - dq4
-            * (t633 + t634 + t635 + t636 + t183 * t492 + t184 * t493 + t185 * t494
-                + t186 * t495 + t175 * t528 + t176 * t529 + t177 * t530)
-        - dq5 * (t623 + t624 + t175 * t460 + t176 * t461 + t177 * t462)
-        - dq6 * (t627 + t628 + t175 * t381 + t176 * t382 + t177 * t383) - t662 * t683
-        - t668 * t684 - t673 * t685;
-    let t687 = u[4]
-        - p.g
-            * (p.m6
-                * (t1 * (t3 * t6 * t79 + t4 * t5 * t79)
-                    + t2 * (t3 * t5 * t79 + t4 * t6 * (t8 * t67 + t7 * t14)))
-                + p.m5 * p.c5x * t8
-                    * (t1 * (t3 * t6 + t4 * t5) + t2 * (t3 * t5 - t4 * t6)))
-        - dq1
-            * (0.5 * t427 + 0.5 * t428 + 0.5 * t429 + 0.5 * t434 - 0.5 * t435
-                - 0.5 * t446 + 0.5 * t447 - 0.5 * t452 + 0.5 * t453)
-        - dq2
-            * (t637 + t638 + t91 * t417 + t92 * t418 + t93 * t419 + t94 * t420 + t639
-                + t640 + t83 * t463 + t84 * t464)
-        - dq3
-            * (t637 + t638 + t639 + t640 + t137 * t417 + t138 * t418 + t139 * t419
-                + t140 * t420 + t129 * t463 + t130 * t464 + t131 * t465)
-        - dq4
-            * (t637 + t638 + t639 + t640 + t183 * t417 + t184 * t418 + t185 * t419
-                + t186 * t420 + t175 * t463 + t176 * t464 + t177 * t465)
-        - dq5 * dq6
-            * (0.5 * t9 * (t10 * t75 + 2.0 * t9 * t76)
-                + 0.5 * t10 * (t9 * t75 - 2.0 * t10 * t76))
-        - dq6
-            * (t37 * t378 + t40 * t379 + t43 * t380 + t221 * t381 + t222 * t382
-                + t223 * t383) - t663 * t683 - t669 * t684 - t674 * t685 - t678 * t686;
+        * fma(
+            -t676 * t678,
+            t679,
+            fma(-t671 * t674, t675, fma(-t665 * t669, t670, t93_f)),
+        );
+    let t94_f = fma(t93, t590, fma(t91, t596, fma(t90, t595, t89 * t594)));
+    let t95_f = fma(0.5, t607, fma(0.5, t606, fma(-t92, t591, t94_f)));
+    let t96_f = fma(0.5, t610, fma(-0.5, t609, fma(0.5, t608, t95_f)));
+    let t97_f = fma(t139, t532, fma(t137, t540, fma(t90, t539, t89 * t537)));
+    let t98_f = fma(0.5, t566, fma(0.5, t565, fma(-t138, t533, t97_f)));
+    let t99_f = fma(0.5, t577, fma(-0.5, t572, fma(0.5, t571, t98_f)));
+    let t100_f = fma(t185, t467, fma(t183, t475, fma(t90, t474, t89 * t472)));
+    let t101_f = fma(0.5, t501, fma(0.5, t500, fma(-t184, t468, t100_f)));
+    let t102_f = fma(0.5, t514, fma(-0.5, t507, fma(0.5, t506, t101_f)));
+    let t103_f = fma(t234, t391, fma(t232, t399, fma(t231, t398, t230 * t396)));
+    let t104_f = fma(0.5, t428, fma(0.5, t427, fma(-t233, t392, t103_f)));
+    let t105_f = fma(-0.5, t435, fma(0.5, t434, fma(0.5, t429, t104_f)));
+    let t106_f = fma(0.5, t452, fma(-0.5, t447, fma(0.5, t446, t105_f)));
+    let t107_f = fma(
+        -dq3,
+        fma(-0.5, t584, fma(0.5, t583, fma(-0.5, t578, t99_f))),
+        fma(
+            -dq2,
+            fma(-0.5, t613, fma(0.5, t612, fma(-0.5, t611, t96_f))),
+            fma(
+                -dq1,
+                0.5
+                    * fma(
+                        2.0 * p.m1,
+                        fma(t81, dq1 * t80, t80 * (-dq1 * t81)),
+                        fma(
+                            -2.0 * t97,
+                            t127,
+                            fma(2.0, t128, fma(-2.0, t122, 2.0 * t124)),
+                        )
+                            + (fma(
+                                -2.0 * t143,
+                                t173,
+                                fma(2.0, t174, fma(-2.0, t168, 2.0 * t170)),
+                            )
+                                + (fma(
+                                    -2.0 * t189,
+                                    t219,
+                                    fma(2.0, t220, fma(-2.0, t214, 2.0 * t216)),
+                                ) + t408)),
+                    ),
+                u[0],
+            ),
+        ),
+    );
+    let t683 = fma(
+        -dq6,
+        t380,
+        fma(
+            -dq5,
+            fma(-0.5, t453, t106_f),
+            fma(-dq4, fma(-0.5, t521, fma(0.5, t520, fma(-0.5, t515, t102_f))), t107_f),
+        ),
+    );
+    let t108_f = fma(-0.5, t609, fma(0.5, t608, fma(0.5, t607, 0.5 * t606)));
+    let t109_f = fma(-0.5, t612, fma(0.5, t611, fma(-0.5, t610, t108_f)));
+    let t110_f = fma(
+        -0.5 * t17,
+        t599,
+        fma(
+            -0.5 * t84,
+            t597,
+            fma(
+                0.5 * t17,
+                t598,
+                0.5 * t18
+                    * (fma(-2.0 * t95, t125, fma(2.0, t128, fma(-2.0, t123, 2.0 * t122)))
+                        + t544),
+            ),
+        ),
+    );
+    let t111_f = fma(
+        0.5 * t18,
+        t599,
+        fma(
+            0.5 * t83,
+            t597,
+            fma(
+                0.5 * t17,
+                fma(-2.0 * t96, t126, fma(2.0, t128, fma(-2.0, t124, 2.0 * t123)))
+                    + t547,
+                0.5 * t18 * t598,
+            ),
+        ),
+    );
+    let t112_f = fma(t92, t604, fma(t91, t603, fma(t90, t602, t89 * t601)));
+    let t113_f = fma(
+        t18,
+        fma(-0.5 * t84, t600, t110_f),
+        fma(t94, fma(-t17, t590, t18 * t591), fma(t93, t605, t112_f)),
+    );
+    let t114_f = fma(t140, t533, fma(t137, t537, fma(t90, t536, t89 * t535)));
+    let t115_f = fma(0.5, t562, fma(0.5, t561, fma(-t139, t534, t114_f)));
+    let t116_f = fma(0.5, t575, fma(-0.5, t568, fma(0.5, t567, t115_f)));
+    let t117_f = fma(t138, t534, fma(t137, t539, fma(t90, t538, t89 * t536)));
+    let t118_f = fma(0.5, t564, fma(0.5, t563, fma(-t140, t532, t117_f)));
+    let t119_f = fma(-0.5, t576, fma(-0.5, t570, fma(0.5, t569, t118_f)));
+    let t120_f = fma(0.5, t573, fma(t90, t534, fma(-t137, t533, t138 * t531)));
+    let t121_f = fma(-0.5, t574, fma(t137, t532, fma(-t89, t534, t139 * t531)));
+    let t122_f = fma(
+        -dq1,
+        fma(0.5, t613, t109_f),
+        fma(
+            -t2,
+            fma(-p.g * p.m2, p.c2z, t653 + t656),
+            fma(
+                -t1,
+                fma(
+                    p.g,
+                    fma(-p.m2, p.c2x, p.o3x * (-p.m3 - p.m4 - p.m5 - p.m6)),
+                    t647 + t652,
+                ),
+                u[1],
+            ),
+        ),
+    );
+    let t123_f = fma(
+        -dq4,
+        fma(t84, t527, fma(t83, t526, t619 + t620)),
+        fma(
+            -dq3,
+            fma(
+                t84,
+                fma(-0.5, t586, t121_f),
+                fma(
+                    t83,
+                    fma(0.5, t585, t120_f),
+                    fma(
+                        t17,
+                        fma(-0.5, t582, fma(0.5, t581, t119_f)),
+                        t18 * fma(-0.5, t580, fma(0.5, t579, t116_f)),
+                    ),
+                ),
+            ),
+            fma(
+                -dq2,
+                fma(
+                    t84,
+                    fma(-0.5 * t18, t597, 0.5 * t18 * t600),
+                    fma(
+                        t83,
+                        fma(-0.5 * t17, t600, 0.5 * t17 * t597),
+                        fma(t17, fma(0.5 * t83, t600, t111_f), t113_f),
+                    ),
+                ),
+                t122_f,
+            ),
+        ),
+    );
+    let t684 = fma(
+        -t660,
+        t683,
+        fma(
+            -dq6,
+            fma(t84, t382, fma(t83, t381, t627 + t628)),
+            fma(-dq5, fma(t84, t461, fma(t83, t460, t623 + t624)), t123_f),
+        ),
+    );
+    let t124_f = fma(-0.5, t572, fma(0.5, t571, fma(0.5, t566, 0.5 * t565)));
+    let t125_f = fma(-0.5, t583, fma(0.5, t578, fma(-0.5, t577, t124_f)));
+    let t126_f = fma(t93, t559, fma(t92, t558, fma(t91, t557, t629 + t630)));
+    let t127_f = fma(
+        t139,
+        t559,
+        fma(t138, t558, fma(t137, t557, t629 + t630 + t631 + t632)),
+    );
+    let t128_f = fma(t130, t588, fma(t129, t587, fma(t140, t560, t127_f)));
+    let t129_f = fma(-0.5, t510, fma(t89, t468, fma(-t90, t467, t186 * t466)));
+    let t130_f = fma(
+        -dq1,
+        fma(0.5, t584, t125_f),
+        fma(-t2, t653 + t656, fma(-t1, t647 + t652, u[2])),
+    );
+    let t131_f = fma(
+        -dq4,
+        fma(
+            t131,
+            fma(-0.5, t525, fma(0.5, t524, fma(0.5, t511, t129_f))),
+            fma(t130, t527, fma(t129, t526, t619 + t620)),
+        ),
+        fma(
+            -dq3,
+            fma(
+                t131,
+                fma(
+                    0.5 * t17,
+                    t552,
+                    fma(-0.5 * t18, t553, fma(-0.5 * t17, t541, 0.5 * t18 * t542)),
+                ),
+                t128_f,
+            ),
+            fma(
+                -dq2,
+                fma(t84, t588, fma(t83, t587, fma(t94, t560, t126_f) + t631 + t632)),
+                t130_f,
+            ),
+        ),
+    );
+    let t132_f = fma(
+        -t661,
+        t683,
+        fma(
+            -dq6,
+            fma(t131, t383, fma(t130, t382, fma(t129, t381, t627 + t628))),
+            fma(
+                -dq5,
+                fma(t131, t462, fma(t130, t461, fma(t129, t460, t623 + t624))),
+                t131_f,
+            ),
+        ),
+    );
+    let t685 = fma(-t667, t684, t132_f);
+    let t133_f = fma(-0.5, t507, fma(0.5, t506, fma(0.5, t501, 0.5 * t500)));
+    let t134_f = fma(-0.5, t520, fma(0.5, t515, fma(-0.5, t514, t133_f)));
+    let t135_f = fma(t93, t494, fma(t92, t493, fma(t91, t492, t633 + t634)));
+    let t136_f = fma(
+        t139,
+        t494,
+        fma(t138, t493, fma(t137, t492, t633 + t634 + t635 + t636)),
+    );
+    let t137_f = fma(t130, t529, fma(t129, t528, fma(t140, t495, t136_f)));
+    let t138_f = fma(
+        t185,
+        t494,
+        fma(t184, t493, fma(t183, t492, t633 + t634 + t635 + t636)),
+    );
+    let t139_f = fma(t176, t529, fma(t175, t528, fma(t186, t495, t138_f)));
+    let t140_f = fma(
+        -dq1,
+        fma(0.5, t521, t134_f),
+        fma(
+            -t2,
+            fma(t4, t654 + t655, t3 * t657),
+            fma(-t1, fma(t4, t657, t3 * (t645 + t646)), u[3]),
+        ),
+    );
+    let t141_f = fma(
+        -dq4,
+        fma(t177, t530, t139_f),
+        fma(
+            -dq3,
+            fma(t131, t530, t137_f),
+            fma(
+                -dq2,
+                fma(t84, t529, fma(t83, t528, fma(t94, t495, t135_f) + t635 + t636)),
+                t140_f,
+            ),
+        ),
+    );
+    let t142_f = fma(
+        -t662,
+        t683,
+        fma(
+            -dq6,
+            fma(t177, t383, fma(t176, t382, fma(t175, t381, t627 + t628))),
+            fma(
+                -dq5,
+                fma(t177, t462, fma(t176, t461, fma(t175, t460, t623 + t624))),
+                t141_f,
+            ),
+        ),
+    );
+    let t686 = fma(-t673, t685, fma(-t668, t684, t142_f));
+    let t143_f = fma(0.5, t434, fma(0.5, t429, fma(0.5, t428, 0.5 * t427)));
+    let t144_f = fma(0.5, t447, fma(-0.5, t446, fma(-0.5, t435, t143_f)));
+    let t145_f = fma(t93, t419, fma(t92, t418, fma(t91, t417, t637 + t638)));
+    let t146_f = fma(
+        t139,
+        t419,
+        fma(t138, t418, fma(t137, t417, t637 + t638 + t639 + t640)),
+    );
+    let t147_f = fma(t130, t464, fma(t129, t463, fma(t140, t420, t146_f)));
+    let t148_f = fma(
+        t185,
+        t419,
+        fma(t184, t418, fma(t183, t417, t637 + t638 + t639 + t640)),
+    );
+    let t149_f = fma(t176, t464, fma(t175, t463, fma(t186, t420, t148_f)));
+    let t150_f = fma(t221, t381, fma(t43, t380, fma(t40, t379, t37 * t378)));
+    let t151_f = fma(
+        -dq2,
+        fma(t84, t464, fma(t83, t463, fma(t94, t420, t145_f) + t639 + t640)),
+        fma(
+            -dq1,
+            fma(0.5, t453, fma(-0.5, t452, t144_f)),
+            fma(
+                -p.g,
+                fma(
+                    p.m5 * p.c5x * t8,
+                    fma(t2, fma(-t4, t6, t3 * t5), t1 * fma(t4, t5, t3 * t6)),
+                    p.m6
+                        * fma(
+                            t2,
+                            fma(t4 * t6, fma(t7, t14, t8 * t67), t3 * t5 * t79),
+                            t1 * fma(t4 * t5, t79, t3 * t6 * t79),
+                        ),
+                ),
+                u[4],
+            ),
+        ),
+    );
+    let t152_f = fma(
+        -dq5 * dq6,
+        fma(
+            0.5 * t10,
+            fma(-2.0 * t10, t76, t9 * t75),
+            0.5 * t9 * fma(2.0 * t9, t76, t10 * t75),
+        ),
+        fma(-dq4, fma(t177, t465, t149_f), fma(-dq3, fma(t131, t465, t147_f), t151_f)),
+    );
+    let t153_f = fma(
+        -t669,
+        t684,
+        fma(-t663, t683, fma(-dq6, fma(t223, t383, fma(t222, t382, t150_f)), t152_f)),
+    );
+    let t687 = fma(-t678, t686, fma(-t674, t685, t153_f));
+    let t154_f = fma(
+        -t665 * t670,
+        t670,
+        fma(-t614 * t664, t664, fma(p.m6, t15 + t16, p.i6xx)),
+    );
+    let t155_f = fma(t93, t337, fma(t92, t336, fma(t91, t335, t641 + t642)));
+    let t156_f = fma(
+        t139,
+        t337,
+        fma(t138, t336, fma(t137, t335, t641 + t642 + t643 + t644)),
+    );
+    let t157_f = fma(t130, t388, fma(t129, t387, fma(t140, t338, t156_f)));
+    let t158_f = fma(
+        t185,
+        t337,
+        fma(t184, t336, fma(t183, t335, t641 + t642 + t643 + t644)),
+    );
+    let t159_f = fma(t176, t388, fma(t175, t387, fma(t186, t338, t158_f)));
+    let t160_f = fma(t233, t336, fma(t232, t335, fma(t231, t334, t230 * t333)));
+    let t161_f = fma(t37, t384, fma(t235, t338, fma(t234, t337, t160_f)));
+    let t162_f = fma(t221, t387, fma(t43, t386, fma(t40, t385, t161_f)));
+    let t163_f = fma(
+        -dq1,
+        t386,
+        fma(
+            -t2,
+            fma(t4, fma(p.g * p.m6 * t6 * t8, t68, p.g * p.m6 * t5 * t14), t3 * t658),
+            fma(
+                -t1,
+                fma(
+                    t4,
+                    t658,
+                    t3 * fma(p.g * p.m6 * t6 * t8, t65, p.g * p.m6 * t5 * t66),
+                ),
+                u[5],
+            ),
+        ),
+    );
+    let t164_f = fma(
+        -dq4,
+        fma(t177, t389, t159_f),
+        fma(
+            -dq3,
+            fma(t131, t389, t157_f),
+            fma(
+                -dq2,
+                fma(t84, t388, fma(t83, t387, fma(t94, t338, t155_f) + t643 + t644)),
+                t163_f,
+            ),
+        ),
+    );
+    let t165_f = fma(
+        -t670,
+        t684,
+        fma(-t664, t683, fma(-dq5, fma(t223, t389, fma(t222, t388, t162_f)), t164_f)),
+    );
     let t688 = (1.0
-        / (p.i6xx + p.m6 * (t15 + t16) - t614 * t664 * t664 - t665 * t670 * t670
-            - t671 * t675 * t675 - t676 * t679 * t679 - t680 * t682 * t682))
-        * (u[5]
-            - t1
-                * (t3 * (p.g * p.m6 * t5 * t66 + p.g * p.m6 * t6 * t8 * t65) + t4 * t658)
-            - t2
-                * (t3 * t658 + t4 * (p.g * p.m6 * t5 * t14 + p.g * p.m6 * t6 * t8 * t68))
-            - dq1 * t386
-            - dq2
-                * (t641 + t642 + t91 * t335 + t92 * t336 + t93 * t337 + t94 * t338 + t643
-                    + t644 + t83 * t387 + t84 * t388)
-            - dq3
-                * (t641 + t642 + t643 + t644 + t137 * t335 + t138 * t336 + t139 * t337
-                    + t140 * t338 + t129 * t387 + t130 * t388 + t131 * t389)
-            - dq4
-                * (t641 + t642 + t643 + t644 + t183 * t335 + t184 * t336 + t185 * t337
-                    + t186 * t338 + t175 * t387 + t176 * t388 + t177 * t389)
-            - dq5
-                * (t230 * t333 + t231 * t334 + t232 * t335 + t233 * t336 + t234 * t337
-                    + t235 * t338 + t37 * t384 + t40 * t385 + t43 * t386 + t221 * t387
-                    + t222 * t388 + t223 * t389) - t664 * t683 - t670 * t684
-            - t675 * t685 - t679 * t686 - t682 * t687);
-    let t689 = t681 * t687 - t682 * t688;
-    let t690 = t677 * t686 - t678 * t689 - t679 * t688;
-    let t691 = t672 * t685 - t673 * t690 - t674 * t689 - t675 * t688;
-    let t692 = t666 * t684 - t667 * t691 - t668 * t690 - t669 * t689 - t670 * t688;
+        / fma(
+            -t680 * t682,
+            t682,
+            fma(-t676 * t679, t679, fma(-t671 * t675, t675, t154_f)),
+        )) * fma(-t682, t687, fma(-t679, t686, fma(-t675, t685, t165_f)));
+    let t689 = fma(-t682, t688, t681 * t687);
+    let t690 = fma(-t679, t688, fma(-t678, t689, t677 * t686));
+    let t691 = fma(-t675, t688, fma(-t674, t689, fma(-t673, t690, t672 * t685)));
+    let t166_f = fma(-t669, t689, fma(-t668, t690, fma(-t667, t691, t666 * t684)));
+    let t692 = fma(-t670, t688, t166_f);
+    let t167_f = fma(-t662, t690, fma(-t661, t691, fma(-t660, t692, t659 * t683)));
     [
         dq1,
         dq2,
@@ -4449,8 +5730,7 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         dq4,
         dq5,
         dq6,
-        t659 * t683 - t660 * t692 - t661 * t691 - t662 * t690 - t663 * t689
-            - t664 * t688,
+        fma(-t664, t688, fma(-t663, t689, t167_f)),
         t692,
         t691,
         t690,
@@ -4575,48 +5855,51 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t20 = -t2;
     let t21 = t1;
     let t22 = p.o1z + p.o2z;
-    let t23 = t3 * t16 - t4 * t17;
-    let t24 = t4 * t16 + t3 * t17;
+    let t23 = fma(-t4, t17, t3 * t16);
+    let t24 = fma(t3, t17, t4 * t16);
     let t25 = p.o3x * t16;
-    let t26 = t3 * t18 - t4 * t19;
-    let t27 = t4 * t18 + t3 * t19;
+    let t26 = fma(-t4, t19, t3 * t18);
+    let t27 = fma(t3, t19, t4 * t18);
     let t28 = p.o3x * t18;
-    let t29 = t3 * t20 - t4 * t21;
-    let t30 = t4 * t20 + t3 * t21;
-    let t31 = t22 + p.o3x * t20;
-    let t32 = t5 * t23 - t6 * t24;
-    let t33 = t6 * t23 + t5 * t24;
-    let t34 = t25 + p.o4x * t23 + p.o4z * t24;
-    let t35 = t5 * t26 - t6 * t27;
-    let t36 = t6 * t26 + t5 * t27;
-    let t37 = t28 + p.o4x * t26 + p.o4z * t27;
-    let t38 = t5 * t29 - t6 * t30;
-    let t39 = t6 * t29 + t5 * t30;
-    let t40 = t31 + p.o4x * t29 + p.o4z * t30;
-    let t41 = t7 * t32 + t8 * t14;
-    let t42 = t7 * t14 - t8 * t32;
-    let t43 = t34 + p.o5x * t32;
-    let t44 = t7 * t35 + t8 * t13;
-    let t45 = t7 * t13 - t8 * t35;
-    let t46 = t37 + p.o5x * t35;
+    let t29 = fma(-t4, t21, t3 * t20);
+    let t30 = fma(t3, t21, t4 * t20);
+    let t31 = fma(p.o3x, t20, t22);
+    let t32 = fma(-t6, t24, t5 * t23);
+    let t33 = fma(t5, t24, t6 * t23);
+    let t34 = fma(p.o4z, t24, fma(p.o4x, t23, t25));
+    let t35 = fma(-t6, t27, t5 * t26);
+    let t36 = fma(t5, t27, t6 * t26);
+    let t37 = fma(p.o4z, t27, fma(p.o4x, t26, t28));
+    let t38 = fma(-t6, t30, t5 * t29);
+    let t39 = fma(t5, t30, t6 * t29);
+    let t40 = fma(p.o4z, t30, fma(p.o4x, t29, t31));
+    let t41 = fma(t8, t14, t7 * t32);
+    let t42 = fma(-t8, t32, t7 * t14);
+    let t43 = fma(p.o5x, t32, t34);
+    let t44 = fma(t8, t13, t7 * t35);
+    let t45 = fma(-t8, t35, t7 * t13);
+    let t46 = fma(p.o5x, t35, t37);
     let t47 = t7 * t38;
     let t48 = -t8 * t38;
-    let t49 = t40 + p.o5x * t38;
-    let t50 = t9 * t42 + t10 * t33;
-    let t51 = t9 * t33 - t10 * t42;
-    let t52 = t43 + p.o6x * t41;
-    let t53 = t9 * t45 + t10 * t36;
-    let t54 = t9 * t36 - t10 * t45;
-    let t55 = t46 + p.o6x * t44;
-    let t56 = t9 * t48 + t10 * t39;
-    let t57 = t9 * t39 - t10 * t48;
-    let t58 = t49 + p.o6x * t47;
-    let t59 = p.i6yy - p.i6zz + p.m6 * (t11 - t12);
-    let t60 = p.i6yz - p.m6 * p.c6y * p.c6z;
-    let t61 = 0.5 * t9 * (t10 * t59 + 2.0 * t9 * t60)
-        + 0.5 * t10 * (t9 * t59 - 2.0 * t10 * t60);
-    let t62 = p.c1x * t13 + p.c1y * t14;
-    let t63 = p.c1x * t15 + p.c1y * t13;
+    let t49 = fma(p.o5x, t38, t40);
+    let t50 = fma(t10, t33, t9 * t42);
+    let t51 = fma(-t10, t42, t9 * t33);
+    let t52 = fma(p.o6x, t41, t43);
+    let t53 = fma(t10, t36, t9 * t45);
+    let t54 = fma(-t10, t45, t9 * t36);
+    let t55 = fma(p.o6x, t44, t46);
+    let t56 = fma(t10, t39, t9 * t48);
+    let t57 = fma(-t10, t48, t9 * t39);
+    let t58 = fma(p.o6x, t47, t49);
+    let t59 = fma(p.m6, t11 - t12, p.i6yy - p.i6zz);
+    let t60 = fma(-p.m6 * p.c6y, p.c6z, p.i6yz);
+    let t61 = fma(
+        0.5 * t10,
+        fma(-2.0 * t10, t60, t9 * t59),
+        0.5 * t9 * fma(2.0 * t9, t60, t10 * t59),
+    );
+    let t62 = fma(p.c1y, t14, p.c1x * t13);
+    let t63 = fma(p.c1y, t13, p.c1x * t15);
     let t64 = p.o1z + p.c1z;
     let t65 = -t13 * t22;
     let t66 = t14 * t22;
@@ -4626,263 +5909,303 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t70 = dq2 * t66;
     let t71 = -dq1 * t13;
     let t72 = dq1 * t14;
-    let t73 = t13 * t67 - t14 * t68;
+    let t73 = fma(-t14, t68, t13 * t67);
     let t74 = -dq1 * t66;
     let t75 = dq1 * t65;
-    let t76 = t66 * t67 - t65 * t68 + t13 * t69 - t14 * t70;
-    let t77 = p.c2x * t16 + p.c2y * t14 + p.c2z * t17;
-    let t78 = p.c2x * t18 + p.c2y * t13 + p.c2z * t19;
-    let t79 = t22 + p.c2x * t20 + p.c2z * t21;
-    let t80 = p.i2xx * t16 + p.i2xy * t14 + p.i2xz * t17;
-    let t81 = p.i2xy * t16 + p.i2yy * t14 + p.i2yz * t17;
-    let t82 = p.i2xz * t16 + p.i2yz * t14 + p.i2zz * t17;
-    let t83 = p.i2xx * t18 + p.i2xy * t13 + p.i2xz * t19;
-    let t84 = p.i2xz * t18 + p.i2yz * t13 + p.i2zz * t19;
-    let t85 = t16 * t80 + t14 * t81 + t17 * t82;
-    let t86 = t18 * t80 + t13 * t81 + t19 * t82;
-    let t87 = t20 * t80 + t21 * t82;
-    let t88 = t18 * t83 + t13 * (p.i2xy * t18 + p.i2yy * t13 + p.i2yz * t19) + t19 * t84;
-    let t89 = t20 * t83 + t21 * t84;
-    let t90 = t20 * (p.i2xx * t20 + p.i2xz * t21) + t21 * (p.i2xz * t20 + p.i2zz * t21);
+    let t76 = fma(-t14, t70, fma(t13, t69, fma(-t65, t68, t66 * t67)));
+    let t77 = fma(p.c2z, t17, fma(p.c2y, t14, p.c2x * t16));
+    let t78 = fma(p.c2z, t19, fma(p.c2y, t13, p.c2x * t18));
+    let t79 = fma(p.c2z, t21, fma(p.c2x, t20, t22));
+    let t80 = fma(p.i2xz, t17, fma(p.i2xy, t14, p.i2xx * t16));
+    let t81 = fma(p.i2yz, t17, fma(p.i2yy, t14, p.i2xy * t16));
+    let t82 = fma(p.i2zz, t17, fma(p.i2yz, t14, p.i2xz * t16));
+    let t83 = fma(p.i2xz, t19, fma(p.i2xy, t13, p.i2xx * t18));
+    let t84 = fma(p.i2zz, t19, fma(p.i2yz, t13, p.i2xz * t18));
+    let t85 = fma(t17, t82, fma(t14, t81, t16 * t80));
+    let t86 = fma(t19, t82, fma(t13, t81, t18 * t80));
+    let t87 = fma(t21, t82, t20 * t80);
+    let t88 = fma(
+        t19,
+        t84,
+        fma(t13, fma(p.i2yz, t19, fma(p.i2yy, t13, p.i2xy * t18)), t18 * t83),
+    );
+    let t89 = fma(t21, t84, t20 * t83);
+    let t90 = fma(
+        t21,
+        fma(p.i2zz, t21, p.i2xz * t20),
+        t20 * fma(p.i2xz, t21, p.i2xx * t20),
+    );
     let t91 = p.m2 * t77;
     let t92 = p.m2 * t78;
     let t93 = p.m2 * t79;
-    let t94 = p.m2 * (t77 * t77 + t78 * t78 + t79 * t79);
-    let t95 = t85 - t77 * t91 + t94;
-    let t96 = t86 - t78 * t91;
-    let t97 = t87 - t79 * t91;
-    let t98 = t88 + t94 - t78 * t92;
-    let t99 = t89 - t79 * t92;
-    let t100 = t90 + t94 - t79 * t93;
-    let t101 = t69 + t68 * t79 - dq1 * t78;
-    let t102 = t70 + dq1 * t77 - t67 * t79;
-    let t103 = t67 * t78 - t68 * t77;
+    let t94 = p.m2 * fma(t79, t79, fma(t78, t78, t77 * t77));
+    let t95 = fma(-t77, t91, t85) + t94;
+    let t96 = fma(-t78, t91, t86);
+    let t97 = fma(-t79, t91, t87);
+    let t98 = fma(-t78, t92, t88 + t94);
+    let t99 = fma(-t79, t92, t89);
+    let t100 = fma(-t79, t93, t90 + t94);
+    let t101 = fma(-dq1, t78, fma(t68, t79, t69));
+    let t102 = fma(-t67, t79, fma(dq1, t77, t70));
+    let t103 = fma(-t68, t77, t67 * t78);
     let t104 = t68 * t87;
     let t105 = dq1 * t86;
     let t106 = t67 * t89;
     let t107 = p.m2 * t101;
     let t108 = p.m2 * t102;
     let t109 = p.m2 * t103;
-    let t110 = p.m2 * (t77 * t101 + t78 * t102 + t79 * t103);
+    let t110 = p.m2 * fma(t79, t103, fma(t78, t102, t77 * t101));
     let t111 = -t13 * t31;
     let t112 = t14 * t31;
-    let t113 = t13 * t25 - t14 * t28;
-    let t114 = t67 + dq3 * t14;
-    let t115 = t68 + dq3 * t13;
-    let t116 = t69 + dq3 * t111;
-    let t117 = t70 + dq3 * t112;
+    let t113 = fma(-t14, t28, t13 * t25);
+    let t114 = fma(dq3, t14, t67);
+    let t115 = fma(dq3, t13, t68);
+    let t116 = fma(dq3, t111, t69);
+    let t117 = fma(dq3, t112, t70);
     let t118 = dq3 * t113;
-    let t119 = t13 * t114 - t14 * t115;
-    let t120 = t113 * t115 - dq1 * t112 - t13 * t118;
-    let t121 = dq1 * t111 - t113 * t114 + t14 * t118;
-    let t122 = t112 * t114 - t111 * t115 + t13 * t116 - t14 * t117;
-    let t123 = t25 + p.c3x * t23 + p.c3y * t14 + p.c3z * t24;
-    let t124 = t28 + p.c3x * t26 + p.c3y * t13 + p.c3z * t27;
-    let t125 = t31 + p.c3x * t29 + p.c3z * t30;
-    let t126 = p.i3xx * t23 + p.i3xy * t14 + p.i3xz * t24;
-    let t127 = p.i3xy * t23 + p.i3yy * t14 + p.i3yz * t24;
-    let t128 = p.i3xz * t23 + p.i3yz * t14 + p.i3zz * t24;
-    let t129 = p.i3xx * t26 + p.i3xy * t13 + p.i3xz * t27;
-    let t130 = p.i3xz * t26 + p.i3yz * t13 + p.i3zz * t27;
-    let t131 = t23 * t126 + t14 * t127 + t24 * t128;
-    let t132 = t26 * t126 + t13 * t127 + t27 * t128;
-    let t133 = t29 * t126 + t30 * t128;
-    let t134 = t26 * t129 + t13 * (p.i3xy * t26 + p.i3yy * t13 + p.i3yz * t27)
-        + t27 * t130;
-    let t135 = t29 * t129 + t30 * t130;
-    let t136 = t29 * (p.i3xx * t29 + p.i3xz * t30) + t30 * (p.i3xz * t29 + p.i3zz * t30);
+    let t119 = fma(-t14, t115, t13 * t114);
+    let t120 = fma(-t13, t118, fma(-dq1, t112, t113 * t115));
+    let t121 = fma(t14, t118, fma(-t113, t114, dq1 * t111));
+    let t122 = fma(-t14, t117, fma(t13, t116, fma(-t111, t115, t112 * t114)));
+    let t123 = fma(p.c3z, t24, fma(p.c3y, t14, fma(p.c3x, t23, t25)));
+    let t124 = fma(p.c3z, t27, fma(p.c3y, t13, fma(p.c3x, t26, t28)));
+    let t125 = fma(p.c3z, t30, fma(p.c3x, t29, t31));
+    let t126 = fma(p.i3xz, t24, fma(p.i3xy, t14, p.i3xx * t23));
+    let t127 = fma(p.i3yz, t24, fma(p.i3yy, t14, p.i3xy * t23));
+    let t128 = fma(p.i3zz, t24, fma(p.i3yz, t14, p.i3xz * t23));
+    let t129 = fma(p.i3xz, t27, fma(p.i3xy, t13, p.i3xx * t26));
+    let t130 = fma(p.i3zz, t27, fma(p.i3yz, t13, p.i3xz * t26));
+    let t131 = fma(t24, t128, fma(t14, t127, t23 * t126));
+    let t132 = fma(t27, t128, fma(t13, t127, t26 * t126));
+    let t133 = fma(t30, t128, t29 * t126);
+    let t134 = fma(
+        t27,
+        t130,
+        fma(t13, fma(p.i3yz, t27, fma(p.i3yy, t13, p.i3xy * t26)), t26 * t129),
+    );
+    let t135 = fma(t30, t130, t29 * t129);
+    let t136 = fma(
+        t30,
+        fma(p.i3zz, t30, p.i3xz * t29),
+        t29 * fma(p.i3xz, t30, p.i3xx * t29),
+    );
     let t137 = p.m3 * t123;
     let t138 = p.m3 * t124;
     let t139 = p.m3 * t125;
-    let t140 = p.m3 * (t123 * t123 + t124 * t124 + t125 * t125);
-    let t141 = t131 - t123 * t137 + t140;
-    let t142 = t132 - t124 * t137;
-    let t143 = t133 - t125 * t137;
-    let t144 = t134 + t140 - t124 * t138;
-    let t145 = t135 - t125 * t138;
-    let t146 = t136 + t140 - t125 * t139;
-    let t147 = t116 + t115 * t125 - dq1 * t124;
-    let t148 = t117 + dq1 * t123 - t114 * t125;
-    let t149 = t118 + t114 * t124 - t115 * t123;
+    let t140 = p.m3 * fma(t125, t125, fma(t124, t124, t123 * t123));
+    let t141 = fma(-t123, t137, t131) + t140;
+    let t142 = fma(-t124, t137, t132);
+    let t143 = fma(-t125, t137, t133);
+    let t144 = fma(-t124, t138, t134 + t140);
+    let t145 = fma(-t125, t138, t135);
+    let t146 = fma(-t125, t139, t136 + t140);
+    let t147 = fma(-dq1, t124, fma(t115, t125, t116));
+    let t148 = fma(-t114, t125, fma(dq1, t123, t117));
+    let t149 = fma(-t115, t123, fma(t114, t124, t118));
     let t150 = t115 * t133;
     let t151 = dq1 * t132;
     let t152 = t114 * t135;
     let t153 = p.m3 * t147;
     let t154 = p.m3 * t148;
     let t155 = p.m3 * t149;
-    let t156 = p.m3 * (t123 * t147 + t124 * t148 + t125 * t149);
+    let t156 = p.m3 * fma(t125, t149, fma(t124, t148, t123 * t147));
     let t157 = -t13 * t40;
     let t158 = t14 * t40;
-    let t159 = t13 * t34 - t14 * t37;
-    let t160 = t114 + dq4 * t14;
-    let t161 = t115 + dq4 * t13;
-    let t162 = t116 + dq4 * t157;
-    let t163 = t117 + dq4 * t158;
-    let t164 = t118 + dq4 * t159;
-    let t165 = t13 * t160 - t14 * t161;
-    let t166 = t159 * t161 - dq1 * t158 - t13 * t164;
-    let t167 = dq1 * t157 - t159 * t160 + t14 * t164;
-    let t168 = t158 * t160 - t157 * t161 + t13 * t162 - t14 * t163;
-    let t169 = t34 + p.c4x * t32 + p.c4y * t14 + p.c4z * t33;
-    let t170 = t37 + p.c4x * t35 + p.c4y * t13 + p.c4z * t36;
-    let t171 = t40 + p.c4x * t38 + p.c4z * t39;
-    let t172 = p.i4xx * t32 + p.i4xy * t14 + p.i4xz * t33;
-    let t173 = p.i4xy * t32 + p.i4yy * t14 + p.i4yz * t33;
-    let t174 = p.i4xz * t32 + p.i4yz * t14 + p.i4zz * t33;
-    let t175 = p.i4xx * t35 + p.i4xy * t13 + p.i4xz * t36;
-    let t176 = p.i4xz * t35 + p.i4yz * t13 + p.i4zz * t36;
-    let t177 = t32 * t172 + t14 * t173 + t33 * t174;
-    let t178 = t35 * t172 + t13 * t173 + t36 * t174;
-    let t179 = t38 * t172 + t39 * t174;
-    let t180 = t35 * t175 + t13 * (p.i4xy * t35 + p.i4yy * t13 + p.i4yz * t36)
-        + t36 * t176;
-    let t181 = t38 * t175 + t39 * t176;
-    let t182 = t38 * (p.i4xx * t38 + p.i4xz * t39) + t39 * (p.i4xz * t38 + p.i4zz * t39);
+    let t159 = fma(-t14, t37, t13 * t34);
+    let t160 = fma(dq4, t14, t114);
+    let t161 = fma(dq4, t13, t115);
+    let t162 = fma(dq4, t157, t116);
+    let t163 = fma(dq4, t158, t117);
+    let t164 = fma(dq4, t159, t118);
+    let t165 = fma(-t14, t161, t13 * t160);
+    let t166 = fma(-t13, t164, fma(-dq1, t158, t159 * t161));
+    let t167 = fma(t14, t164, fma(-t159, t160, dq1 * t157));
+    let t168 = fma(-t14, t163, fma(t13, t162, fma(-t157, t161, t158 * t160)));
+    let t169 = fma(p.c4z, t33, fma(p.c4y, t14, fma(p.c4x, t32, t34)));
+    let t170 = fma(p.c4z, t36, fma(p.c4y, t13, fma(p.c4x, t35, t37)));
+    let t171 = fma(p.c4z, t39, fma(p.c4x, t38, t40));
+    let t172 = fma(p.i4xz, t33, fma(p.i4xy, t14, p.i4xx * t32));
+    let t173 = fma(p.i4yz, t33, fma(p.i4yy, t14, p.i4xy * t32));
+    let t174 = fma(p.i4zz, t33, fma(p.i4yz, t14, p.i4xz * t32));
+    let t175 = fma(p.i4xz, t36, fma(p.i4xy, t13, p.i4xx * t35));
+    let t176 = fma(p.i4zz, t36, fma(p.i4yz, t13, p.i4xz * t35));
+    let t177 = fma(t33, t174, fma(t14, t173, t32 * t172));
+    let t178 = fma(t36, t174, fma(t13, t173, t35 * t172));
+    let t179 = fma(t39, t174, t38 * t172);
+    let t180 = fma(
+        t36,
+        t176,
+        fma(t13, fma(p.i4yz, t36, fma(p.i4yy, t13, p.i4xy * t35)), t35 * t175),
+    );
+    let t181 = fma(t39, t176, t38 * t175);
+    let t182 = fma(
+        t39,
+        fma(p.i4zz, t39, p.i4xz * t38),
+        t38 * fma(p.i4xz, t39, p.i4xx * t38),
+    );
     let t183 = p.m4 * t169;
     let t184 = p.m4 * t170;
     let t185 = p.m4 * t171;
-    let t186 = p.m4 * (t169 * t169 + t170 * t170 + t171 * t171);
-    let t187 = t177 - t169 * t183 + t186;
-    let t188 = t178 - t170 * t183;
-    let t189 = t179 - t171 * t183;
-    let t190 = t180 + t186 - t170 * t184;
-    let t191 = t181 - t171 * t184;
-    let t192 = t182 + t186 - t171 * t185;
-    let t193 = t162 + t161 * t171 - dq1 * t170;
-    let t194 = t163 + dq1 * t169 - t160 * t171;
-    let t195 = t164 + t160 * t170 - t161 * t169;
+    let t186 = p.m4 * fma(t171, t171, fma(t170, t170, t169 * t169));
+    let t187 = fma(-t169, t183, t177) + t186;
+    let t188 = fma(-t170, t183, t178);
+    let t189 = fma(-t171, t183, t179);
+    let t190 = fma(-t170, t184, t180 + t186);
+    let t191 = fma(-t171, t184, t181);
+    let t192 = fma(-t171, t185, t182 + t186);
+    let t193 = fma(-dq1, t170, fma(t161, t171, t162));
+    let t194 = fma(-t160, t171, fma(dq1, t169, t163));
+    let t195 = fma(-t161, t169, fma(t160, t170, t164));
     let t196 = t161 * t179;
     let t197 = dq1 * t178;
     let t198 = t160 * t181;
     let t199 = p.m4 * t193;
     let t200 = p.m4 * t194;
     let t201 = p.m4 * t195;
-    let t202 = p.m4 * (t169 * t193 + t170 * t194 + t171 * t195);
-    let t203 = t39 * t46 - t36 * t49;
-    let t204 = t33 * t49 - t39 * t43;
-    let t205 = t36 * t43 - t33 * t46;
-    let t206 = t160 + dq5 * t33;
-    let t207 = t161 + dq5 * t36;
-    let t208 = dq1 + dq5 * t39;
-    let t209 = t162 + dq5 * t203;
-    let t210 = t163 + dq5 * t204;
-    let t211 = t164 + dq5 * t205;
-    let t212 = t39 * t207 - t36 * t208;
-    let t213 = t33 * t208 - t39 * t206;
-    let t214 = t36 * t206 - t33 * t207;
-    let t215 = t205 * t207 - t204 * t208 + t39 * t210 - t36 * t211;
-    let t216 = t203 * t208 - t205 * t206 + t33 * t211 - t39 * t209;
-    let t217 = t204 * t206 - t203 * t207 + t36 * t209 - t33 * t210;
-    let t218 = t43 + p.c5x * t41 + p.c5z * t33;
-    let t219 = t46 + p.c5x * t44 + p.c5z * t36;
-    let t220 = t49 + p.c5x * t47 + p.c5z * t39;
-    let t221 = p.i5xx * t41 + p.i5xy * t42 + p.i5xz * t33;
-    let t222 = p.i5xy * t41 + p.i5yy * t42 + p.i5yz * t33;
-    let t223 = p.i5xz * t41 + p.i5yz * t42 + p.i5zz * t33;
-    let t224 = p.i5xx * t44 + p.i5xy * t45 + p.i5xz * t36;
-    let t225 = p.i5xy * t44 + p.i5yy * t45 + p.i5yz * t36;
-    let t226 = p.i5xz * t44 + p.i5yz * t45 + p.i5zz * t36;
-    let t227 = t41 * t221 + t42 * t222 + t33 * t223;
-    let t228 = t44 * t221 + t45 * t222 + t36 * t223;
-    let t229 = t47 * t221 + t48 * t222 + t39 * t223;
-    let t230 = t44 * t224 + t45 * t225 + t36 * t226;
-    let t231 = t47 * t224 + t48 * t225 + t39 * t226;
-    let t232 = t47 * (p.i5xx * t47 + p.i5xy * t48 + p.i5xz * t39)
-        + t48 * (p.i5xy * t47 + p.i5yy * t48 + p.i5yz * t39)
-        + t39 * (p.i5xz * t47 + p.i5yz * t48 + p.i5zz * t39);
+    let t202 = p.m4 * fma(t171, t195, fma(t170, t194, t169 * t193));
+    let t203 = fma(-t36, t49, t39 * t46);
+    let t204 = fma(-t39, t43, t33 * t49);
+    let t205 = fma(-t33, t46, t36 * t43);
+    let t206 = fma(dq5, t33, t160);
+    let t207 = fma(dq5, t36, t161);
+    let t208 = fma(dq5, t39, dq1);
+    let t209 = fma(dq5, t203, t162);
+    let t210 = fma(dq5, t204, t163);
+    let t211 = fma(dq5, t205, t164);
+    let t212 = fma(-t36, t208, t39 * t207);
+    let t213 = fma(-t39, t206, t33 * t208);
+    let t214 = fma(-t33, t207, t36 * t206);
+    let t215 = fma(-t36, t211, fma(t39, t210, fma(-t204, t208, t205 * t207)));
+    let t216 = fma(-t39, t209, fma(t33, t211, fma(-t205, t206, t203 * t208)));
+    let t217 = fma(-t33, t210, fma(t36, t209, fma(-t203, t207, t204 * t206)));
+    let t218 = fma(p.c5z, t33, fma(p.c5x, t41, t43));
+    let t219 = fma(p.c5z, t36, fma(p.c5x, t44, t46));
+    let t220 = fma(p.c5z, t39, fma(p.c5x, t47, t49));
+    let t221 = fma(p.i5xz, t33, fma(p.i5xy, t42, p.i5xx * t41));
+    let t222 = fma(p.i5yz, t33, fma(p.i5yy, t42, p.i5xy * t41));
+    let t223 = fma(p.i5zz, t33, fma(p.i5yz, t42, p.i5xz * t41));
+    let t224 = fma(p.i5xz, t36, fma(p.i5xy, t45, p.i5xx * t44));
+    let t225 = fma(p.i5yz, t36, fma(p.i5yy, t45, p.i5xy * t44));
+    let t226 = fma(p.i5zz, t36, fma(p.i5yz, t45, p.i5xz * t44));
+    let t227 = fma(t33, t223, fma(t42, t222, t41 * t221));
+    let t228 = fma(t36, t223, fma(t45, t222, t44 * t221));
+    let t229 = fma(t39, t223, fma(t48, t222, t47 * t221));
+    let t230 = fma(t36, t226, fma(t45, t225, t44 * t224));
+    let t231 = fma(t39, t226, fma(t48, t225, t47 * t224));
+    let t232 = fma(
+        t39,
+        fma(p.i5zz, t39, fma(p.i5yz, t48, p.i5xz * t47)),
+        fma(
+            t48,
+            fma(p.i5yz, t39, fma(p.i5yy, t48, p.i5xy * t47)),
+            t47 * fma(p.i5xz, t39, fma(p.i5xy, t48, p.i5xx * t47)),
+        ),
+    );
     let t233 = p.m5 * t218;
     let t234 = p.m5 * t219;
     let t235 = p.m5 * t220;
-    let t236 = p.m5 * (t218 * t218 + t219 * t219 + t220 * t220);
-    let t237 = t227 - t218 * t233 + t236;
-    let t238 = t228 - t219 * t233;
-    let t239 = t229 - t220 * t233;
-    let t240 = t230 + t236 - t219 * t234;
-    let t241 = t231 - t220 * t234;
-    let t242 = t232 + t236 - t220 * t235;
-    let t243 = t209 + t207 * t220 - t208 * t219;
-    let t244 = t210 + t208 * t218 - t206 * t220;
-    let t245 = t211 + t206 * t219 - t207 * t218;
+    let t236 = p.m5 * fma(t220, t220, fma(t219, t219, t218 * t218));
+    let t237 = fma(-t218, t233, t227) + t236;
+    let t238 = fma(-t219, t233, t228);
+    let t239 = fma(-t220, t233, t229);
+    let t240 = fma(-t219, t234, t230 + t236);
+    let t241 = fma(-t220, t234, t231);
+    let t242 = fma(-t220, t235, t232 + t236);
+    let t243 = fma(-t208, t219, fma(t207, t220, t209));
+    let t244 = fma(-t206, t220, fma(t208, t218, t210));
+    let t245 = fma(-t207, t218, fma(t206, t219, t211));
     let t246 = t207 * t229;
     let t247 = t208 * t228;
     let t248 = t206 * t231;
     let t249 = p.m5 * t243;
     let t250 = p.m5 * t244;
     let t251 = p.m5 * t245;
-    let t252 = p.m5 * (t218 * t243 + t219 * t244 + t220 * t245);
-    let t253 = t47 * t55 - t44 * t58;
-    let t254 = t41 * t58 - t47 * t52;
-    let t255 = t44 * t52 - t41 * t55;
-    let t256 = t206 + dq6 * t41;
-    let t257 = t207 + dq6 * t44;
-    let t258 = t208 + dq6 * t47;
-    let t259 = t209 + dq6 * t253;
-    let t260 = t210 + dq6 * t254;
-    let t261 = t211 + dq6 * t255;
-    let t262 = t47 * t257 - t44 * t258;
-    let t263 = t41 * t258 - t47 * t256;
-    let t264 = t44 * t256 - t41 * t257;
-    let t265 = t255 * t257 - t254 * t258 + t47 * t260 - t44 * t261;
-    let t266 = t253 * t258 - t255 * t256 + t41 * t261 - t47 * t259;
-    let t267 = t254 * t256 - t253 * t257 + t44 * t259 - t41 * t260;
-    let t268 = t52 + p.c6x * t41 + p.c6y * t50 + p.c6z * t51;
-    let t269 = t55 + p.c6x * t44 + p.c6y * t53 + p.c6z * t54;
-    let t270 = t58 + p.c6x * t47 + p.c6y * t56 + p.c6z * t57;
-    let t271 = p.i6xx * t41 + p.i6xy * t50 + p.i6xz * t51;
-    let t272 = p.i6xy * t41 + p.i6yy * t50 + p.i6yz * t51;
-    let t273 = p.i6xz * t41 + p.i6yz * t50 + p.i6zz * t51;
-    let t274 = p.i6xx * t44 + p.i6xy * t53 + p.i6xz * t54;
-    let t275 = p.i6xy * t44 + p.i6yy * t53 + p.i6yz * t54;
-    let t276 = p.i6xz * t44 + p.i6yz * t53 + p.i6zz * t54;
-    let t277 = t41 * t271 + t50 * t272 + t51 * t273;
-    let t278 = t44 * t271 + t53 * t272 + t54 * t273;
-    let t279 = t47 * t271 + t56 * t272 + t57 * t273;
-    let t280 = t44 * t274 + t53 * t275 + t54 * t276;
-    let t281 = t47 * t274 + t56 * t275 + t57 * t276;
-    let t282 = t47 * (p.i6xx * t47 + p.i6xy * t56 + p.i6xz * t57)
-        + t56 * (p.i6xy * t47 + p.i6yy * t56 + p.i6yz * t57)
-        + t57 * (p.i6xz * t47 + p.i6yz * t56 + p.i6zz * t57);
+    let t252 = p.m5 * fma(t220, t245, fma(t219, t244, t218 * t243));
+    let t253 = fma(-t44, t58, t47 * t55);
+    let t254 = fma(-t47, t52, t41 * t58);
+    let t255 = fma(-t41, t55, t44 * t52);
+    let t256 = fma(dq6, t41, t206);
+    let t257 = fma(dq6, t44, t207);
+    let t258 = fma(dq6, t47, t208);
+    let t259 = fma(dq6, t253, t209);
+    let t260 = fma(dq6, t254, t210);
+    let t261 = fma(dq6, t255, t211);
+    let t262 = fma(-t44, t258, t47 * t257);
+    let t263 = fma(-t47, t256, t41 * t258);
+    let t264 = fma(-t41, t257, t44 * t256);
+    let t265 = fma(-t44, t261, fma(t47, t260, fma(-t254, t258, t255 * t257)));
+    let t266 = fma(-t47, t259, fma(t41, t261, fma(-t255, t256, t253 * t258)));
+    let t267 = fma(-t41, t260, fma(t44, t259, fma(-t253, t257, t254 * t256)));
+    let t268 = fma(p.c6z, t51, fma(p.c6y, t50, fma(p.c6x, t41, t52)));
+    let t269 = fma(p.c6z, t54, fma(p.c6y, t53, fma(p.c6x, t44, t55)));
+    let t270 = fma(p.c6z, t57, fma(p.c6y, t56, fma(p.c6x, t47, t58)));
+    let t271 = fma(p.i6xz, t51, fma(p.i6xy, t50, p.i6xx * t41));
+    let t272 = fma(p.i6yz, t51, fma(p.i6yy, t50, p.i6xy * t41));
+    let t273 = fma(p.i6zz, t51, fma(p.i6yz, t50, p.i6xz * t41));
+    let t274 = fma(p.i6xz, t54, fma(p.i6xy, t53, p.i6xx * t44));
+    let t275 = fma(p.i6yz, t54, fma(p.i6yy, t53, p.i6xy * t44));
+    let t276 = fma(p.i6zz, t54, fma(p.i6yz, t53, p.i6xz * t44));
+    let t277 = fma(t51, t273, fma(t50, t272, t41 * t271));
+    let t278 = fma(t54, t273, fma(t53, t272, t44 * t271));
+    let t279 = fma(t57, t273, fma(t56, t272, t47 * t271));
+    let t280 = fma(t54, t276, fma(t53, t275, t44 * t274));
+    let t281 = fma(t57, t276, fma(t56, t275, t47 * t274));
+    let t282 = fma(
+        t57,
+        fma(p.i6zz, t57, fma(p.i6yz, t56, p.i6xz * t47)),
+        fma(
+            t56,
+            fma(p.i6yz, t57, fma(p.i6yy, t56, p.i6xy * t47)),
+            t47 * fma(p.i6xz, t57, fma(p.i6xy, t56, p.i6xx * t47)),
+        ),
+    );
     let t283 = p.m6 * t268;
     let t284 = p.m6 * t269;
     let t285 = p.m6 * t270;
-    let t286 = p.m6 * (t268 * t268 + t269 * t269 + t270 * t270);
-    let t287 = t277 - t268 * t283 + t286;
-    let t288 = t278 - t269 * t283;
-    let t289 = t279 - t270 * t283;
-    let t290 = t280 + t286 - t269 * t284;
-    let t291 = t281 - t270 * t284;
-    let t292 = t282 + t286 - t270 * t285;
-    let t293 = t259 + t257 * t270 - t258 * t269;
-    let t294 = t260 + t258 * t268 - t256 * t270;
-    let t295 = t261 + t256 * t269 - t257 * t268;
+    let t286 = p.m6 * fma(t270, t270, fma(t269, t269, t268 * t268));
+    let t287 = fma(-t268, t283, t277) + t286;
+    let t288 = fma(-t269, t283, t278);
+    let t289 = fma(-t270, t283, t279);
+    let t290 = fma(-t269, t284, t280 + t286);
+    let t291 = fma(-t270, t284, t281);
+    let t292 = fma(-t270, t285, t282 + t286);
+    let t293 = fma(-t258, t269, fma(t257, t270, t259));
+    let t294 = fma(-t256, t270, fma(t258, t268, t260));
+    let t295 = fma(-t257, t268, fma(t256, t269, t261));
     let t296 = t257 * t279;
     let t297 = t258 * t278;
     let t298 = t256 * t281;
     let t299 = p.m6 * t293;
     let t300 = p.m6 * t294;
     let t301 = p.m6 * t295;
-    let t302 = p.m6 * (t268 * t293 + t269 * t294 + t270 * t295);
-    let t303 = 2.0 * t296 - 2.0 * t297 + 2.0 * t302 - 2.0 * t268 * t299;
-    let t304 = t258 * t277 - t256 * t279 + t257 * t281 - t258 * t280 - t269 * t299
-        - t268 * t300;
-    let t305 = t256 * t278 - t257 * t277 + t257 * t282 - t258 * t281 - t270 * t299
-        - t268 * t301;
-    let t306 = 2.0 * t297 - 2.0 * t298 + 2.0 * t302 - 2.0 * t269 * t300;
-    let t307 = t256 * t280 - t257 * t278 + t258 * t279 - t256 * t282 - t270 * t300
-        - t269 * t301;
-    let t308 = 2.0 * t298 - 2.0 * t296 + 2.0 * t302 - 2.0 * t270 * t301;
-    let t309 = t256 * t287 + t257 * t288 + t258 * t289 + t261 * t284 - t260 * t285;
-    let t310 = t256 * t288 + t257 * t290 + t258 * t291 + t259 * t285 - t261 * t283;
-    let t311 = t256 * t289 + t257 * t291 + t258 * t292 + t260 * t283 - t259 * t284;
-    let t312 = p.m6 * t259 - t258 * t284 + t257 * t285;
-    let t313 = p.m6 * t260 - t256 * t285 + t258 * t283;
-    let t314 = p.m6 * t261 - t257 * t283 + t256 * t284;
-    let t315 = t41 * t287 + t44 * t288 + t47 * t289 + t255 * t284 - t254 * t285;
-    let t316 = t41 * t288 + t44 * t290 + t47 * t291 + t253 * t285 - t255 * t283;
-    let t317 = t41 * t289 + t44 * t291 + t47 * t292 + t254 * t283 - t253 * t284;
-    let t318 = p.m6 * t253 - t47 * t284 + t44 * t285;
-    let t319 = p.m6 * t254 - t41 * t285 + t47 * t283;
-    let t320 = p.m6 * t255 - t44 * t283 + t41 * t284;
+    let t302 = p.m6 * fma(t270, t295, fma(t269, t294, t268 * t293));
+    let t303 = fma(-2.0 * t268, t299, fma(2.0, t302, fma(-2.0, t297, 2.0 * t296)));
+    let t0_f = fma(-t258, t280, fma(t257, t281, fma(-t256, t279, t258 * t277)));
+    let t304 = fma(-t268, t300, fma(-t269, t299, t0_f));
+    let t1_f = fma(-t258, t281, fma(t257, t282, fma(-t257, t277, t256 * t278)));
+    let t305 = fma(-t268, t301, fma(-t270, t299, t1_f));
+    let t306 = fma(-2.0 * t269, t300, fma(2.0, t302, fma(-2.0, t298, 2.0 * t297)));
+    let t2_f = fma(-t256, t282, fma(t258, t279, fma(-t257, t278, t256 * t280)));
+    let t307 = fma(-t269, t301, fma(-t270, t300, t2_f));
+    let t308 = fma(-2.0 * t270, t301, fma(2.0, t302, fma(-2.0, t296, 2.0 * t298)));
+    let t3_f = fma(t261, t284, fma(t258, t289, fma(t257, t288, t256 * t287)));
+    let t309 = fma(-t260, t285, t3_f);
+    let t4_f = fma(t259, t285, fma(t258, t291, fma(t257, t290, t256 * t288)));
+    let t310 = fma(-t261, t283, t4_f);
+    let t5_f = fma(t260, t283, fma(t258, t292, fma(t257, t291, t256 * t289)));
+    let t311 = fma(-t259, t284, t5_f);
+    let t312 = fma(t257, t285, fma(-t258, t284, p.m6 * t259));
+    let t313 = fma(t258, t283, fma(-t256, t285, p.m6 * t260));
+    let t314 = fma(t256, t284, fma(-t257, t283, p.m6 * t261));
+    let t6_f = fma(t255, t284, fma(t47, t289, fma(t44, t288, t41 * t287)));
+    let t315 = fma(-t254, t285, t6_f);
+    let t7_f = fma(t253, t285, fma(t47, t291, fma(t44, t290, t41 * t288)));
+    let t316 = fma(-t255, t283, t7_f);
+    let t8_f = fma(t254, t283, fma(t47, t292, fma(t44, t291, t41 * t289)));
+    let t317 = fma(-t253, t284, t8_f);
+    let t318 = fma(t44, t285, fma(-t47, t284, p.m6 * t253));
+    let t319 = fma(t47, t283, fma(-t41, t285, p.m6 * t254));
+    let t320 = fma(t41, t284, fma(-t44, t283, p.m6 * t255));
     let t321 = t41 * t303;
     let t322 = t44 * t304;
     let t323 = t47 * t305;
@@ -4922,30 +6245,39 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t357 = t41 * t314;
     let t358 = t41 * t313;
     let t359 = t44 * t312;
-    let t360 = t262 * t287 + t263 * t288 + t264 * t289 + t267 * t284 - t266 * t285
-        + 0.5 * t321 + 0.5 * t322 + 0.5 * t323 + 0.5 * t330 - 0.5 * t331 + 0.5 * t342
-        - 0.5 * t343 + 0.5 * t348 - 0.5 * t349;
-    let t361 = t262 * t288 + t263 * t290 + t264 * t291 + t265 * t285 - t267 * t283
-        + 0.5 * t324 + 0.5 * t325 + 0.5 * t326 + 0.5 * t332 - 0.5 * t333 + 0.5 * t344
-        - 0.5 * t345 + 0.5 * t350 - 0.5 * t351;
-    let t362 = t262 * t289 + t263 * t291 + t264 * t292 + t266 * t283 - t265 * t284
-        + 0.5 * t327 + 0.5 * t328 + 0.5 * t329 + 0.5 * t334 - 0.5 * t335 + 0.5 * t346
-        - 0.5 * t347 + 0.5 * t352 - 0.5 * t353;
-    let t363 = p.m6 * t265 - t264 * t284 + t263 * t285 - 0.5 * t336 + 0.5 * t337
-        + 0.5 * t354 - 0.5 * t355;
-    let t364 = p.m6 * t266 - t262 * t285 + t264 * t283 - 0.5 * t338 + 0.5 * t339
-        + 0.5 * t356 - 0.5 * t357;
-    let t365 = p.m6 * t267 - t263 * t283 + t262 * t284 - 0.5 * t340 + 0.5 * t341
-        + 0.5 * t358 - 0.5 * t359;
-    let t366 = 0.5 * t321 + 0.5 * t322 + 0.5 * t323 + 0.5 * t330 - 0.5 * t331
-        - 0.5 * t342 + 0.5 * t343 - 0.5 * t348 + 0.5 * t349;
-    let t367 = 0.5 * t324 + 0.5 * t325 + 0.5 * t326 + 0.5 * t332 - 0.5 * t333
-        - 0.5 * t344 + 0.5 * t345 - 0.5 * t350 + 0.5 * t351;
-    let t368 = 0.5 * t327 + 0.5 * t328 + 0.5 * t329 + 0.5 * t334 - 0.5 * t335
-        - 0.5 * t346 + 0.5 * t347 - 0.5 * t352 + 0.5 * t353;
-    let t369 = 0.5 * t337 - 0.5 * t336 - 0.5 * t354 + 0.5 * t355;
-    let t370 = 0.5 * t339 - 0.5 * t338 - 0.5 * t356 + 0.5 * t357;
-    let t371 = 0.5 * t341 - 0.5 * t340 - 0.5 * t358 + 0.5 * t359;
+    let t9_f = fma(t267, t284, fma(t264, t289, fma(t263, t288, t262 * t287)));
+    let t10_f = fma(0.5, t322, fma(0.5, t321, fma(-t266, t285, t9_f)));
+    let t11_f = fma(-0.5, t331, fma(0.5, t330, fma(0.5, t323, t10_f)));
+    let t12_f = fma(0.5, t348, fma(-0.5, t343, fma(0.5, t342, t11_f)));
+    let t360 = fma(-0.5, t349, t12_f);
+    let t13_f = fma(t265, t285, fma(t264, t291, fma(t263, t290, t262 * t288)));
+    let t14_f = fma(0.5, t325, fma(0.5, t324, fma(-t267, t283, t13_f)));
+    let t15_f = fma(-0.5, t333, fma(0.5, t332, fma(0.5, t326, t14_f)));
+    let t16_f = fma(0.5, t350, fma(-0.5, t345, fma(0.5, t344, t15_f)));
+    let t361 = fma(-0.5, t351, t16_f);
+    let t17_f = fma(t266, t283, fma(t264, t292, fma(t263, t291, t262 * t289)));
+    let t18_f = fma(0.5, t328, fma(0.5, t327, fma(-t265, t284, t17_f)));
+    let t19_f = fma(-0.5, t335, fma(0.5, t334, fma(0.5, t329, t18_f)));
+    let t20_f = fma(0.5, t352, fma(-0.5, t347, fma(0.5, t346, t19_f)));
+    let t362 = fma(-0.5, t353, t20_f);
+    let t21_f = fma(-0.5, t336, fma(t263, t285, fma(-t264, t284, p.m6 * t265)));
+    let t363 = fma(-0.5, t355, fma(0.5, t354, fma(0.5, t337, t21_f)));
+    let t22_f = fma(-0.5, t338, fma(t264, t283, fma(-t262, t285, p.m6 * t266)));
+    let t364 = fma(-0.5, t357, fma(0.5, t356, fma(0.5, t339, t22_f)));
+    let t23_f = fma(-0.5, t340, fma(t262, t284, fma(-t263, t283, p.m6 * t267)));
+    let t365 = fma(-0.5, t359, fma(0.5, t358, fma(0.5, t341, t23_f)));
+    let t24_f = fma(0.5, t330, fma(0.5, t323, fma(0.5, t322, 0.5 * t321)));
+    let t25_f = fma(0.5, t343, fma(-0.5, t342, fma(-0.5, t331, t24_f)));
+    let t366 = fma(0.5, t349, fma(-0.5, t348, t25_f));
+    let t26_f = fma(0.5, t332, fma(0.5, t326, fma(0.5, t325, 0.5 * t324)));
+    let t27_f = fma(0.5, t345, fma(-0.5, t344, fma(-0.5, t333, t26_f)));
+    let t367 = fma(0.5, t351, fma(-0.5, t350, t27_f));
+    let t28_f = fma(0.5, t334, fma(0.5, t329, fma(0.5, t328, 0.5 * t327)));
+    let t29_f = fma(0.5, t347, fma(-0.5, t346, fma(-0.5, t335, t28_f)));
+    let t368 = fma(0.5, t353, fma(-0.5, t352, t29_f));
+    let t369 = fma(0.5, t355, fma(-0.5, t354, fma(-0.5, t336, 0.5 * t337)));
+    let t370 = fma(0.5, t357, fma(-0.5, t356, fma(-0.5, t338, 0.5 * t339)));
+    let t371 = fma(0.5, t359, fma(-0.5, t358, fma(-0.5, t340, 0.5 * t341)));
     let t372 = p.m5 + p.m6;
     let t373 = t233 + t283;
     let t374 = t234 + t284;
@@ -4959,30 +6291,36 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t382 = t249 + t299;
     let t383 = t250 + t300;
     let t384 = t251 + t301;
-    let t385 = (2.0 * t246 - 2.0 * t247 + 2.0 * t252 - 2.0 * t218 * t249) + t303;
-    let t386 = (t208 * t227 - t206 * t229 + t207 * t231 - t208 * t230 - t219 * t249
-        - t218 * t250) + t304;
-    let t387 = (t206 * t228 - t207 * t227 + t207 * t232 - t208 * t231 - t220 * t249
-        - t218 * t251) + t305;
-    let t388 = (2.0 * t247 - 2.0 * t248 + 2.0 * t252 - 2.0 * t219 * t250) + t306;
-    let t389 = (t206 * t230 - t207 * t228 + t208 * t229 - t206 * t232 - t220 * t250
-        - t219 * t251) + t307;
-    let t390 = (2.0 * t248 - 2.0 * t246 + 2.0 * t252 - 2.0 * t220 * t251) + t308;
-    let t391 = (t206 * t237 + t207 * t238 + t208 * t239 + t211 * t234 - t210 * t235)
-        + t309;
-    let t392 = (t206 * t238 + t207 * t240 + t208 * t241 + t209 * t235 - t211 * t233)
-        + t310;
-    let t393 = (t206 * t239 + t207 * t241 + t208 * t242 + t210 * t233 - t209 * t234)
-        + t311;
-    let t394 = (p.m5 * t209 - t208 * t234 + t207 * t235) + t312;
-    let t395 = (p.m5 * t210 - t206 * t235 + t208 * t233) + t313;
-    let t396 = (p.m5 * t211 - t207 * t233 + t206 * t234) + t314;
-    let t397 = t33 * t376 + t36 * t377 + t39 * t378 + t205 * t374 - t204 * t375;
-    let t398 = t33 * t377 + t36 * t379 + t39 * t380 + t203 * t375 - t205 * t373;
-    let t399 = t33 * t378 + t36 * t380 + t39 * t381 + t204 * t373 - t203 * t374;
-    let t400 = t203 * t372 - t39 * t374 + t36 * t375;
-    let t401 = t204 * t372 - t33 * t375 + t39 * t373;
-    let t402 = t205 * t372 - t36 * t373 + t33 * t374;
+    let t385 = fma(-2.0 * t218, t249, fma(2.0, t252, fma(-2.0, t247, 2.0 * t246)))
+        + t303;
+    let t30_f = fma(-t208, t230, fma(t207, t231, fma(-t206, t229, t208 * t227)));
+    let t386 = fma(-t218, t250, fma(-t219, t249, t30_f)) + t304;
+    let t31_f = fma(-t208, t231, fma(t207, t232, fma(-t207, t227, t206 * t228)));
+    let t387 = fma(-t218, t251, fma(-t220, t249, t31_f)) + t305;
+    let t388 = fma(-2.0 * t219, t250, fma(2.0, t252, fma(-2.0, t248, 2.0 * t247)))
+        + t306;
+    let t32_f = fma(-t206, t232, fma(t208, t229, fma(-t207, t228, t206 * t230)));
+    let t389 = fma(-t219, t251, fma(-t220, t250, t32_f)) + t307;
+    let t390 = fma(-2.0 * t220, t251, fma(2.0, t252, fma(-2.0, t246, 2.0 * t248)))
+        + t308;
+    let t33_f = fma(t211, t234, fma(t208, t239, fma(t207, t238, t206 * t237)));
+    let t391 = fma(-t210, t235, t33_f) + t309;
+    let t34_f = fma(t209, t235, fma(t208, t241, fma(t207, t240, t206 * t238)));
+    let t392 = fma(-t211, t233, t34_f) + t310;
+    let t35_f = fma(t210, t233, fma(t208, t242, fma(t207, t241, t206 * t239)));
+    let t393 = fma(-t209, t234, t35_f) + t311;
+    let t394 = fma(t207, t235, fma(-t208, t234, p.m5 * t209)) + t312;
+    let t395 = fma(t208, t233, fma(-t206, t235, p.m5 * t210)) + t313;
+    let t396 = fma(t206, t234, fma(-t207, t233, p.m5 * t211)) + t314;
+    let t36_f = fma(t205, t374, fma(t39, t378, fma(t36, t377, t33 * t376)));
+    let t397 = fma(-t204, t375, t36_f);
+    let t37_f = fma(t203, t375, fma(t39, t380, fma(t36, t379, t33 * t377)));
+    let t398 = fma(-t205, t373, t37_f);
+    let t38_f = fma(t204, t373, fma(t39, t381, fma(t36, t380, t33 * t378)));
+    let t399 = fma(-t203, t374, t38_f);
+    let t400 = fma(t36, t375, fma(-t39, t374, t203 * t372));
+    let t401 = fma(t39, t373, fma(-t33, t375, t204 * t372));
+    let t402 = fma(t33, t374, fma(-t36, t373, t205 * t372));
     let t403 = t33 * t385;
     let t404 = t36 * t386;
     let t405 = t39 * t387;
@@ -5022,20 +6360,23 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t439 = t33 * t396;
     let t440 = t33 * t395;
     let t441 = t36 * t394;
-    let t442 = t212 * t378 + t213 * t380 + t214 * t381 + t216 * t373 - t215 * t374
-        + 0.5 * t409 + 0.5 * t410 + 0.5 * t411 + 0.5 * t416 - 0.5 * t417 + 0.5 * t428
-        - 0.5 * t429 + 0.5 * t434 - 0.5 * t435;
-    let t443 = t215 * t372 - t214 * t374 + t213 * t375 - 0.5 * t418 + 0.5 * t419
-        + 0.5 * t436 - 0.5 * t437;
-    let t444 = t216 * t372 - t212 * t375 + t214 * t373 - 0.5 * t420 + 0.5 * t421
-        + 0.5 * t438 - 0.5 * t439;
-    let t445 = t217 * t372 - t213 * t373 + t212 * t374 - 0.5 * t422 + 0.5 * t423
-        + 0.5 * t440 - 0.5 * t441;
-    let t446 = 0.5 * t409 + 0.5 * t410 + 0.5 * t411 + 0.5 * t416 - 0.5 * t417
-        - 0.5 * t428 + 0.5 * t429 - 0.5 * t434 + 0.5 * t435;
-    let t447 = 0.5 * t419 - 0.5 * t418 - 0.5 * t436 + 0.5 * t437;
-    let t448 = 0.5 * t421 - 0.5 * t420 - 0.5 * t438 + 0.5 * t439;
-    let t449 = 0.5 * t423 - 0.5 * t422 - 0.5 * t440 + 0.5 * t441;
+    let t39_f = fma(t216, t373, fma(t214, t381, fma(t213, t380, t212 * t378)));
+    let t40_f = fma(0.5, t410, fma(0.5, t409, fma(-t215, t374, t39_f)));
+    let t41_f = fma(-0.5, t417, fma(0.5, t416, fma(0.5, t411, t40_f)));
+    let t42_f = fma(0.5, t434, fma(-0.5, t429, fma(0.5, t428, t41_f)));
+    let t442 = fma(-0.5, t435, t42_f);
+    let t43_f = fma(-0.5, t418, fma(t213, t375, fma(-t214, t374, t215 * t372)));
+    let t443 = fma(-0.5, t437, fma(0.5, t436, fma(0.5, t419, t43_f)));
+    let t44_f = fma(-0.5, t420, fma(t214, t373, fma(-t212, t375, t216 * t372)));
+    let t444 = fma(-0.5, t439, fma(0.5, t438, fma(0.5, t421, t44_f)));
+    let t45_f = fma(-0.5, t422, fma(t212, t374, fma(-t213, t373, t217 * t372)));
+    let t445 = fma(-0.5, t441, fma(0.5, t440, fma(0.5, t423, t45_f)));
+    let t46_f = fma(0.5, t416, fma(0.5, t411, fma(0.5, t410, 0.5 * t409)));
+    let t47_f = fma(0.5, t429, fma(-0.5, t428, fma(-0.5, t417, t46_f)));
+    let t446 = fma(0.5, t435, fma(-0.5, t434, t47_f));
+    let t447 = fma(0.5, t437, fma(-0.5, t436, fma(-0.5, t418, 0.5 * t419)));
+    let t448 = fma(0.5, t439, fma(-0.5, t438, fma(-0.5, t420, 0.5 * t421)));
+    let t449 = fma(0.5, t441, fma(-0.5, t440, fma(-0.5, t422, 0.5 * t423)));
     let t450 = p.m4 + t372;
     let t451 = t183 + t373;
     let t452 = t184 + t374;
@@ -5049,29 +6390,31 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t460 = t199 + t382;
     let t461 = t200 + t383;
     let t462 = t201 + t384;
-    let t463 = (2.0 * t196 - 2.0 * t197 + 2.0 * t202 - 2.0 * t169 * t199) + t385;
-    let t464 = (dq1 * t177 - t160 * t179 + t161 * t181 - dq1 * t180 - t170 * t199
-        - t169 * t200) + t386;
-    let t465 = (t160 * t178 - t161 * t177 + t161 * t182 - dq1 * t181 - t171 * t199
-        - t169 * t201) + t387;
-    let t466 = (2.0 * t197 - 2.0 * t198 + 2.0 * t202 - 2.0 * t170 * t200) + t388;
-    let t467 = (t160 * t180 - t161 * t178 + dq1 * t179 - t160 * t182 - t171 * t200
-        - t170 * t201) + t389;
-    let t468 = (t160 * t187 + t161 * t188 + dq1 * t189 + t164 * t184 - t163 * t185)
-        + t391;
-    let t469 = (t160 * t188 + t161 * t190 + dq1 * t191 + t162 * t185 - t164 * t183)
-        + t392;
-    let t470 = (t160 * t189 + t161 * t191 + dq1 * t192 + t163 * t183 - t162 * t184)
-        + t393;
-    let t471 = (p.m4 * t162 - dq1 * t184 + t161 * t185) + t394;
-    let t472 = (p.m4 * t163 - t160 * t185 + dq1 * t183) + t395;
-    let t473 = (p.m4 * t164 - t161 * t183 + t160 * t184) + t396;
-    let t474 = t14 * t454 + t13 * t455 + t159 * t452 - t158 * t453;
-    let t475 = t14 * t455 + t13 * t457 + t157 * t453 - t159 * t451;
-    let t476 = t14 * t456 + t13 * t458 + t158 * t451 - t157 * t452;
-    let t477 = t157 * t450 + t13 * t453;
-    let t478 = t158 * t450 - t14 * t453;
-    let t479 = t159 * t450 - t13 * t451 + t14 * t452;
+    let t463 = fma(-2.0 * t169, t199, fma(2.0, t202, fma(-2.0, t197, 2.0 * t196)))
+        + t385;
+    let t48_f = fma(-dq1, t180, fma(t161, t181, fma(-t160, t179, dq1 * t177)));
+    let t464 = fma(-t169, t200, fma(-t170, t199, t48_f)) + t386;
+    let t49_f = fma(-dq1, t181, fma(t161, t182, fma(-t161, t177, t160 * t178)));
+    let t465 = fma(-t169, t201, fma(-t171, t199, t49_f)) + t387;
+    let t466 = fma(-2.0 * t170, t200, fma(2.0, t202, fma(-2.0, t198, 2.0 * t197)))
+        + t388;
+    let t50_f = fma(-t160, t182, fma(dq1, t179, fma(-t161, t178, t160 * t180)));
+    let t467 = fma(-t170, t201, fma(-t171, t200, t50_f)) + t389;
+    let t51_f = fma(t164, t184, fma(dq1, t189, fma(t161, t188, t160 * t187)));
+    let t468 = fma(-t163, t185, t51_f) + t391;
+    let t52_f = fma(t162, t185, fma(dq1, t191, fma(t161, t190, t160 * t188)));
+    let t469 = fma(-t164, t183, t52_f) + t392;
+    let t53_f = fma(t163, t183, fma(dq1, t192, fma(t161, t191, t160 * t189)));
+    let t470 = fma(-t162, t184, t53_f) + t393;
+    let t471 = fma(t161, t185, fma(-dq1, t184, p.m4 * t162)) + t394;
+    let t472 = fma(dq1, t183, fma(-t160, t185, p.m4 * t163)) + t395;
+    let t473 = fma(t160, t184, fma(-t161, t183, p.m4 * t164)) + t396;
+    let t474 = fma(-t158, t453, fma(t159, t452, fma(t13, t455, t14 * t454)));
+    let t475 = fma(-t159, t451, fma(t157, t453, fma(t13, t457, t14 * t455)));
+    let t476 = fma(-t157, t452, fma(t158, t451, fma(t13, t458, t14 * t456)));
+    let t477 = fma(t13, t453, t157 * t450);
+    let t478 = fma(-t14, t453, t158 * t450);
+    let t479 = fma(t14, t452, fma(-t13, t451, t159 * t450));
     let t480 = t14 * t463;
     let t481 = t13 * t464;
     let t482 = t14 * t464;
@@ -5102,16 +6445,20 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t507 = t14 * t473;
     let t508 = t14 * t472;
     let t509 = t13 * t471;
-    let t510 = t71 * t456 + t72 * t458 + t165 * t459 + t167 * t451 - t166 * t452
-        + 0.5 * t484 + 0.5 * t485 + 0.5 * t490 - 0.5 * t491 + 0.5 * t498 - 0.5 * t499
-        + 0.5 * t504 - 0.5 * t505;
-    let t511 = t166 * t450 - t165 * t452 + t72 * t453 + 0.5 * t492 + 0.5 * t506;
-    let t512 = t167 * t450 - t71 * t453 + t165 * t451 - 0.5 * t493 - 0.5 * t507;
-    let t513 = 0.5 * t484 + 0.5 * t485 + 0.5 * t490 - 0.5 * t491 - 0.5 * t498
-        + 0.5 * t499 - 0.5 * t504 + 0.5 * t505;
-    let t514 = 0.5 * t492 - 0.5 * t506;
-    let t515 = 0.5 * t507 - 0.5 * t493;
-    let t516 = 0.5 * t495 - 0.5 * t494 - 0.5 * t508 + 0.5 * t509;
+    let t54_f = fma(t167, t451, fma(t165, t459, fma(t72, t458, t71 * t456)));
+    let t55_f = fma(0.5, t485, fma(0.5, t484, fma(-t166, t452, t54_f)));
+    let t56_f = fma(0.5, t498, fma(-0.5, t491, fma(0.5, t490, t55_f)));
+    let t510 = fma(-0.5, t505, fma(0.5, t504, fma(-0.5, t499, t56_f)));
+    let t57_f = fma(0.5, t492, fma(t72, t453, fma(-t165, t452, t166 * t450)));
+    let t511 = fma(0.5, t506, t57_f);
+    let t58_f = fma(-0.5, t493, fma(t165, t451, fma(-t71, t453, t167 * t450)));
+    let t512 = fma(-0.5, t507, t58_f);
+    let t59_f = fma(-0.5, t491, fma(0.5, t490, fma(0.5, t485, 0.5 * t484)));
+    let t60_f = fma(-0.5, t504, fma(0.5, t499, fma(-0.5, t498, t59_f)));
+    let t513 = fma(0.5, t505, t60_f);
+    let t514 = fma(-0.5, t506, 0.5 * t492);
+    let t515 = fma(-0.5, t493, 0.5 * t507);
+    let t516 = fma(0.5, t509, fma(-0.5, t508, fma(-0.5, t494, 0.5 * t495)));
     let t517 = p.m3 + t450;
     let t518 = t137 + t451;
     let t519 = t138 + t452;
@@ -5125,29 +6472,31 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t527 = t153 + t460;
     let t528 = t154 + t461;
     let t529 = t155 + t462;
-    let t530 = (2.0 * t150 - 2.0 * t151 + 2.0 * t156 - 2.0 * t123 * t153) + t463;
-    let t531 = (dq1 * t131 - t114 * t133 + t115 * t135 - dq1 * t134 - t124 * t153
-        - t123 * t154) + t464;
-    let t532 = (t114 * t132 - t115 * t131 + t115 * t136 - dq1 * t135 - t125 * t153
-        - t123 * t155) + t465;
-    let t533 = (2.0 * t151 - 2.0 * t152 + 2.0 * t156 - 2.0 * t124 * t154) + t466;
-    let t534 = (t114 * t134 - t115 * t132 + dq1 * t133 - t114 * t136 - t125 * t154
-        - t124 * t155) + t467;
-    let t535 = (t114 * t141 + t115 * t142 + dq1 * t143 + t118 * t138 - t117 * t139)
-        + t468;
-    let t536 = (t114 * t142 + t115 * t144 + dq1 * t145 + t116 * t139 - t118 * t137)
-        + t469;
-    let t537 = (t114 * t143 + t115 * t145 + dq1 * t146 + t117 * t137 - t116 * t138)
-        + t470;
-    let t538 = (p.m3 * t116 - dq1 * t138 + t115 * t139) + t471;
-    let t539 = (p.m3 * t117 - t114 * t139 + dq1 * t137) + t472;
-    let t540 = (p.m3 * t118 - t115 * t137 + t114 * t138) + t473;
-    let t541 = t14 * t521 + t13 * t522 + t113 * t519 - t112 * t520;
-    let t542 = t14 * t522 + t13 * t524 + t111 * t520 - t113 * t518;
-    let t543 = t14 * t523 + t13 * t525 + t112 * t518 - t111 * t519;
-    let t544 = t111 * t517 + t13 * t520;
-    let t545 = t112 * t517 - t14 * t520;
-    let t546 = t113 * t517 - t13 * t518 + t14 * t519;
+    let t530 = fma(-2.0 * t123, t153, fma(2.0, t156, fma(-2.0, t151, 2.0 * t150)))
+        + t463;
+    let t61_f = fma(-dq1, t134, fma(t115, t135, fma(-t114, t133, dq1 * t131)));
+    let t531 = fma(-t123, t154, fma(-t124, t153, t61_f)) + t464;
+    let t62_f = fma(-dq1, t135, fma(t115, t136, fma(-t115, t131, t114 * t132)));
+    let t532 = fma(-t123, t155, fma(-t125, t153, t62_f)) + t465;
+    let t533 = fma(-2.0 * t124, t154, fma(2.0, t156, fma(-2.0, t152, 2.0 * t151)))
+        + t466;
+    let t63_f = fma(-t114, t136, fma(dq1, t133, fma(-t115, t132, t114 * t134)));
+    let t534 = fma(-t124, t155, fma(-t125, t154, t63_f)) + t467;
+    let t64_f = fma(t118, t138, fma(dq1, t143, fma(t115, t142, t114 * t141)));
+    let t535 = fma(-t117, t139, t64_f) + t468;
+    let t65_f = fma(t116, t139, fma(dq1, t145, fma(t115, t144, t114 * t142)));
+    let t536 = fma(-t118, t137, t65_f) + t469;
+    let t66_f = fma(t117, t137, fma(dq1, t146, fma(t115, t145, t114 * t143)));
+    let t537 = fma(-t116, t138, t66_f) + t470;
+    let t538 = fma(t115, t139, fma(-dq1, t138, p.m3 * t116)) + t471;
+    let t539 = fma(dq1, t137, fma(-t114, t139, p.m3 * t117)) + t472;
+    let t540 = fma(t114, t138, fma(-t115, t137, p.m3 * t118)) + t473;
+    let t541 = fma(-t112, t520, fma(t113, t519, fma(t13, t522, t14 * t521)));
+    let t542 = fma(-t113, t518, fma(t111, t520, fma(t13, t524, t14 * t522)));
+    let t543 = fma(-t111, t519, fma(t112, t518, fma(t13, t525, t14 * t523)));
+    let t544 = fma(t13, t520, t111 * t517);
+    let t545 = fma(-t14, t520, t112 * t517);
+    let t546 = fma(t14, t519, fma(-t13, t518, t113 * t517));
     let t547 = t14 * t530;
     let t548 = t13 * t531;
     let t549 = t14 * t531;
@@ -5174,13 +6523,15 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t570 = t112 * t538;
     let t571 = t13 * t540;
     let t572 = t14 * t540;
-    let t573 = t71 * t523 + t72 * t525 + t119 * t526 + t121 * t518 - t120 * t519
-        + 0.5 * t551 + 0.5 * t552 + 0.5 * t557 - 0.5 * t558 + 0.5 * t563 - 0.5 * t564
-        + 0.5 * t569 - 0.5 * t570;
-    let t574 = 0.5 * t551 + 0.5 * t552 + 0.5 * t557 - 0.5 * t558 - 0.5 * t563
-        + 0.5 * t564 - 0.5 * t569 + 0.5 * t570;
-    let t575 = 0.5 * t559 - 0.5 * t571;
-    let t576 = 0.5 * t572 - 0.5 * t560;
+    let t67_f = fma(t121, t518, fma(t119, t526, fma(t72, t525, t71 * t523)));
+    let t68_f = fma(0.5, t552, fma(0.5, t551, fma(-t120, t519, t67_f)));
+    let t69_f = fma(0.5, t563, fma(-0.5, t558, fma(0.5, t557, t68_f)));
+    let t573 = fma(-0.5, t570, fma(0.5, t569, fma(-0.5, t564, t69_f)));
+    let t70_f = fma(-0.5, t558, fma(0.5, t557, fma(0.5, t552, 0.5 * t551)));
+    let t71_f = fma(-0.5, t569, fma(0.5, t564, fma(-0.5, t563, t70_f)));
+    let t574 = fma(0.5, t570, t71_f);
+    let t575 = fma(-0.5, t571, 0.5 * t559);
+    let t576 = fma(-0.5, t560, 0.5 * t572);
     let t577 = p.m2 + t517;
     let t578 = t91 + t518;
     let t579 = t92 + t519;
@@ -5190,611 +6541,1160 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t583 = t99 + t525;
     let t584 = t100 + t526;
     let t585 = t109 + t529;
-    let t586 = (dq1 * t85 - t67 * t87 + t68 * t89 - dq1 * t88 - t78 * t107 - t77 * t108)
-        + t531;
-    let t587 = (t67 * t97 + t68 * t99 + dq1 * t100 + t70 * t91 - t69 * t92) + t537;
-    let t588 = (t67 * t92 - t68 * t91) + t540;
-    let t589 = t14 * (t95 + t521) + t13 * t581 - t66 * t580;
-    let t590 = t14 * t581 + t13 * (t98 + t524) + t65 * t580;
-    let t591 = t14 * t582 + t13 * t583 + t66 * t578 - t65 * t579;
-    let t592 = t65 * t577 + t13 * t580;
-    let t593 = t66 * t577 - t14 * t580;
-    let t594 = t14
-        * ((t67 * t86 - t68 * t85 + t68 * t90 - dq1 * t89 - t79 * t107 - t77 * t109)
-            + t532);
-    let t595 = t13
-        * ((t67 * t88 - t68 * t86 + dq1 * t87 - t67 * t90 - t79 * t108 - t78 * t109)
-            + t534);
+    let t72_f = fma(-dq1, t88, fma(t68, t89, fma(-t67, t87, dq1 * t85)));
+    let t586 = fma(-t77, t108, fma(-t78, t107, t72_f)) + t531;
+    let t73_f = fma(t70, t91, fma(dq1, t100, fma(t68, t99, t67 * t97)));
+    let t587 = fma(-t69, t92, t73_f) + t537;
+    let t588 = fma(-t68, t91, t67 * t92) + t540;
+    let t589 = fma(-t66, t580, fma(t13, t581, t14 * (t95 + t521)));
+    let t590 = fma(t65, t580, fma(t13, t98 + t524, t14 * t581));
+    let t591 = fma(-t65, t579, fma(t66, t578, fma(t13, t583, t14 * t582)));
+    let t592 = fma(t13, t580, t65 * t577);
+    let t593 = fma(-t14, t580, t66 * t577);
+    let t74_f = fma(-dq1, t89, fma(t68, t90, fma(-t68, t85, t67 * t86)));
+    let t594 = t14 * (fma(-t77, t109, fma(-t79, t107, t74_f)) + t532);
+    let t75_f = fma(-t67, t90, fma(dq1, t87, fma(-t68, t86, t67 * t88)));
+    let t595 = t13 * (fma(-t78, t109, fma(-t79, t108, t75_f)) + t534);
     let t596 = t66 * (t107 + t527);
     let t597 = t65 * (t108 + t528);
-    let t598 = t14 * ((t67 * t96 + t68 * t98 + dq1 * t99 + t69 * t93) + t536);
-    let t599 = t13 * ((t67 * t95 + t68 * t96 + dq1 * t97 - t70 * t93) + t535);
-    let t600 = t65 * ((p.m2 * t70 - t67 * t93 + dq1 * t91) + t539);
-    let t601 = t66 * ((p.m2 * t69 - dq1 * t92 + t68 * t93) + t538);
-    let t602 = t71 * t582 + t72 * t583 + t73 * t584 + t75 * t578 - t74 * t579
-        + 0.5 * t594 + 0.5 * t595 + 0.5 * t596 - 0.5 * t597 + 0.5 * t598 - 0.5 * t599
-        + 0.5 * t600 - 0.5 * t601;
-    let t603 = 0.5 * t594 + 0.5 * t595 + 0.5 * t596 - 0.5 * t597 - 0.5 * t598
-        + 0.5 * t599 - 0.5 * t600 + 0.5 * t601;
-    let t604 = (p.i1zz + p.m1 * (t62 * t62 + t63 * t63 + t64 * t64) - t64 * (p.m1 * t64))
-        + t584;
+    let t598 = t14 * (fma(t69, t93, fma(dq1, t99, fma(t68, t98, t67 * t96))) + t536);
+    let t599 = t13 * (fma(-t70, t93, fma(dq1, t97, fma(t68, t96, t67 * t95))) + t535);
+    let t600 = t65 * (fma(dq1, t91, fma(-t67, t93, p.m2 * t70)) + t539);
+    let t601 = t66 * (fma(t68, t93, fma(-dq1, t92, p.m2 * t69)) + t538);
+    let t76_f = fma(t75, t578, fma(t73, t584, fma(t72, t583, t71 * t582)));
+    let t77_f = fma(0.5, t595, fma(0.5, t594, fma(-t74, t579, t76_f)));
+    let t78_f = fma(0.5, t598, fma(-0.5, t597, fma(0.5, t596, t77_f)));
+    let t602 = fma(-0.5, t601, fma(0.5, t600, fma(-0.5, t599, t78_f)));
+    let t79_f = fma(-0.5, t597, fma(0.5, t596, fma(0.5, t595, 0.5 * t594)));
+    let t80_f = fma(-0.5, t600, fma(0.5, t599, fma(-0.5, t598, t79_f)));
+    let t603 = fma(0.5, t601, t80_f);
+    let t604 = fma(
+        -t64,
+        p.m1 * t64,
+        fma(p.m1, fma(t64, t64, fma(t63, t63, t62 * t62)), p.i1zz),
+    ) + t584;
     let t605 = 0.5
-        * (2.0 * p.m1 * (t62 * (-dq1 * t63) + t63 * (dq1 * t62))
-            + ((2.0 * t106 - 2.0 * t104 + 2.0 * t110 - 2.0 * t79 * t109)
-                + ((2.0 * t152 - 2.0 * t150 + 2.0 * t156 - 2.0 * t125 * t155)
-                    + ((2.0 * t198 - 2.0 * t196 + 2.0 * t202 - 2.0 * t171 * t201)
-                        + t390))));
-    let t606 = t71 * t589 + t72 * t590 + t73 * t591 + t74 * t592 + t75 * t593
-        + t76 * (t14 * t579 - t13 * t578)
-        + t14
-            * (0.5 * t14
-                * ((2.0 * t104 - 2.0 * t105 + 2.0 * t110 - 2.0 * t77 * t107) + t530)
-                + 0.5 * t13 * t586 - 0.5 * t66 * t585 - 0.5 * t13 * t587
-                - 0.5 * t66 * t588)
-        + t13
-            * (0.5 * t14 * t586
-                + 0.5 * t13
-                    * ((2.0 * t105 - 2.0 * t106 + 2.0 * t110 - 2.0 * t78 * t108) + t533)
-                + 0.5 * t65 * t585 + 0.5 * t14 * t587 + 0.5 * t65 * t588)
-        + t65 * (0.5 * t13 * t585 - 0.5 * t13 * t588)
-        + t66 * (0.5 * t14 * t588 - 0.5 * t14 * t585);
+        * fma(
+            2.0 * p.m1,
+            fma(t63, dq1 * t62, t62 * (-dq1 * t63)),
+            fma(-2.0 * t79, t109, fma(2.0, t110, fma(-2.0, t104, 2.0 * t106)))
+                + (fma(-2.0 * t125, t155, fma(2.0, t156, fma(-2.0, t150, 2.0 * t152)))
+                    + (fma(
+                        -2.0 * t171,
+                        t201,
+                        fma(2.0, t202, fma(-2.0, t196, 2.0 * t198)),
+                    ) + t390)),
+        );
+    let t81_f = fma(
+        -0.5 * t13,
+        t587,
+        fma(
+            -0.5 * t66,
+            t585,
+            fma(
+                0.5 * t13,
+                t586,
+                0.5 * t14
+                    * (fma(-2.0 * t77, t107, fma(2.0, t110, fma(-2.0, t105, 2.0 * t104)))
+                        + t530),
+            ),
+        ),
+    );
+    let t82_f = fma(
+        0.5 * t14,
+        t587,
+        fma(
+            0.5 * t65,
+            t585,
+            fma(
+                0.5 * t13,
+                fma(-2.0 * t78, t108, fma(2.0, t110, fma(-2.0, t106, 2.0 * t105)))
+                    + t533,
+                0.5 * t14 * t586,
+            ),
+        ),
+    );
+    let t83_f = fma(t74, t592, fma(t73, t591, fma(t72, t590, t71 * t589)));
+    let t84_f = fma(
+        t14,
+        fma(-0.5 * t66, t588, t81_f),
+        fma(t76, fma(-t13, t578, t14 * t579), fma(t75, t593, t83_f)),
+    );
+    let t606 = fma(
+        t66,
+        fma(-0.5 * t14, t585, 0.5 * t14 * t588),
+        fma(
+            t65,
+            fma(-0.5 * t13, t588, 0.5 * t13 * t585),
+            fma(t13, fma(0.5 * t65, t588, t82_f), t84_f),
+        ),
+    );
     let t607 = t14 * t541;
     let t608 = t13 * t542;
-    let t609 = t14
-        * (t71 * t521 + t72 * t522 + t119 * t523 + t122 * t519 - t121 * t520 + 0.5 * t547
-            + 0.5 * t548 + 0.5 * t553 - 0.5 * t554 + 0.5 * t561 + 0.5 * t565
-            - 0.5 * t566)
-        + t13
-            * (t71 * t522 + t72 * t524 + t119 * t525 + t120 * t520 - t122 * t518
-                + 0.5 * t549 + 0.5 * t550 + 0.5 * t555 - 0.5 * t556 - 0.5 * t562
-                + 0.5 * t567 - 0.5 * t568)
-        + t65 * (t120 * t517 - t119 * t519 + t72 * t520 + 0.5 * t559 + 0.5 * t571)
-        + t66 * (t121 * t517 - t71 * t520 + t119 * t518 - 0.5 * t560 - 0.5 * t572);
+    let t85_f = fma(t122, t519, fma(t119, t523, fma(t72, t522, t71 * t521)));
+    let t86_f = fma(0.5, t548, fma(0.5, t547, fma(-t121, t520, t85_f)));
+    let t87_f = fma(0.5, t561, fma(-0.5, t554, fma(0.5, t553, t86_f)));
+    let t88_f = fma(t120, t520, fma(t119, t525, fma(t72, t524, t71 * t522)));
+    let t89_f = fma(0.5, t550, fma(0.5, t549, fma(-t122, t518, t88_f)));
+    let t90_f = fma(-0.5, t562, fma(-0.5, t556, fma(0.5, t555, t89_f)));
+    let t91_f = fma(0.5, t559, fma(t72, t520, fma(-t119, t519, t120 * t517)));
+    let t92_f = fma(-0.5, t560, fma(t119, t518, fma(-t71, t520, t121 * t517)));
+    let t609 = fma(
+        t66,
+        fma(-0.5, t572, t92_f),
+        fma(
+            t65,
+            fma(0.5, t571, t91_f),
+            fma(
+                t13,
+                fma(-0.5, t568, fma(0.5, t567, t90_f)),
+                t14 * fma(-0.5, t566, fma(0.5, t565, t87_f)),
+            ),
+        ),
+    );
     let t610 = t14 * t474;
     let t611 = t13 * t475;
-    let t612 = t14
-        * (t71 * t454 + t72 * t455 + t165 * t456 + t168 * t452 - t167 * t453 + 0.5 * t480
-            + 0.5 * t481 + 0.5 * t486 - 0.5 * t487 + 0.5 * t496 + 0.5 * t500
-            - 0.5 * t501);
-    let t613 = t13
-        * (t71 * t455 + t72 * t457 + t165 * t458 + t166 * t453 - t168 * t451 + 0.5 * t482
-            + 0.5 * t483 + 0.5 * t488 - 0.5 * t489 - 0.5 * t497 + 0.5 * t502
-            - 0.5 * t503);
-    let t614 = t612 + t613 + t65 * t511 + t66 * t512;
+    let t93_f = fma(t168, t452, fma(t165, t456, fma(t72, t455, t71 * t454)));
+    let t94_f = fma(0.5, t481, fma(0.5, t480, fma(-t167, t453, t93_f)));
+    let t95_f = fma(0.5, t496, fma(-0.5, t487, fma(0.5, t486, t94_f)));
+    let t612 = t14 * fma(-0.5, t501, fma(0.5, t500, t95_f));
+    let t96_f = fma(t166, t453, fma(t165, t458, fma(t72, t457, t71 * t455)));
+    let t97_f = fma(0.5, t483, fma(0.5, t482, fma(-t168, t451, t96_f)));
+    let t98_f = fma(-0.5, t497, fma(-0.5, t489, fma(0.5, t488, t97_f)));
+    let t613 = t13 * fma(-0.5, t503, fma(0.5, t502, t98_f));
+    let t614 = fma(t66, t512, fma(t65, t511, t612 + t613));
     let t615 = t14 * t397;
     let t616 = t13 * t398;
-    let t617 = t14
-        * (t212 * t376 + t213 * t377 + t214 * t378 + t217 * t374 - t216 * t375
-            + 0.5 * t403 + 0.5 * t404 + 0.5 * t405 + 0.5 * t412 - 0.5 * t413 + 0.5 * t424
-            - 0.5 * t425 + 0.5 * t430 - 0.5 * t431);
-    let t618 = t13
-        * (t212 * t377 + t213 * t379 + t214 * t380 + t215 * t375 - t217 * t373
-            + 0.5 * t406 + 0.5 * t407 + 0.5 * t408 + 0.5 * t414 - 0.5 * t415 + 0.5 * t426
-            - 0.5 * t427 + 0.5 * t432 - 0.5 * t433);
-    let t619 = t617 + t618 + t65 * t443 + t66 * t444;
+    let t99_f = fma(t217, t374, fma(t214, t378, fma(t213, t377, t212 * t376)));
+    let t100_f = fma(0.5, t404, fma(0.5, t403, fma(-t216, t375, t99_f)));
+    let t101_f = fma(-0.5, t413, fma(0.5, t412, fma(0.5, t405, t100_f)));
+    let t102_f = fma(0.5, t430, fma(-0.5, t425, fma(0.5, t424, t101_f)));
+    let t617 = t14 * fma(-0.5, t431, t102_f);
+    let t103_f = fma(t215, t375, fma(t214, t380, fma(t213, t379, t212 * t377)));
+    let t104_f = fma(0.5, t407, fma(0.5, t406, fma(-t217, t373, t103_f)));
+    let t105_f = fma(-0.5, t415, fma(0.5, t414, fma(0.5, t408, t104_f)));
+    let t106_f = fma(0.5, t432, fma(-0.5, t427, fma(0.5, t426, t105_f)));
+    let t618 = t13 * fma(-0.5, t433, t106_f);
+    let t619 = fma(t66, t444, fma(t65, t443, t617 + t618));
     let t620 = t14 * t315;
     let t621 = t13 * t316;
     let t622 = t14 * t360;
     let t623 = t13 * t361;
-    let t624 = t622 + t623 + t65 * t363 + t66 * t364;
+    let t624 = fma(t66, t364, fma(t65, t363, t622 + t623));
     let t625 = t71 * t541;
     let t626 = t72 * t542;
-    let t627 = t14
-        * (0.5 * t547 + 0.5 * t548 + 0.5 * t553 - 0.5 * t554 - 0.5 * t561 - 0.5 * t565
-            + 0.5 * t566);
-    let t628 = t13
-        * (0.5 * t549 + 0.5 * t550 + 0.5 * t555 - 0.5 * t556 + 0.5 * t562 - 0.5 * t567
-            + 0.5 * t568);
-    let t629 = t625 + t626 + t73 * t543 + t74 * t544 + t75 * t545 + t76 * t546 + t627
-        + t628 + t65 * t575 + t66 * t576;
-    let t630 = t625 + t626 + t627 + t628 + t119 * t543 + t120 * t544 + t121 * t545
-        + t122 * t546 + t111 * t575 + t112 * t576
-        + t113
-            * (0.5 * t14 * t528 - 0.5 * t13 * t527 - 0.5 * t14 * t539
-                + 0.5 * t13 * t538);
-    let t631 = t612 + t613 + t111 * t511 + t112 * t512
-        + t113
-            * (t168 * t450 - t72 * t451 + t71 * t452 - 0.5 * t494 + 0.5 * t495
-                + 0.5 * t508 - 0.5 * t509);
-    let t632 = t617 + t618 + t111 * t443 + t112 * t444 + t113 * t445;
-    let t633 = t622 + t623 + t111 * t363 + t112 * t364 + t113 * t365;
+    let t107_f = fma(-0.5, t554, fma(0.5, t553, fma(0.5, t548, 0.5 * t547)));
+    let t627 = t14 * fma(0.5, t566, fma(-0.5, t565, fma(-0.5, t561, t107_f)));
+    let t108_f = fma(-0.5, t556, fma(0.5, t555, fma(0.5, t550, 0.5 * t549)));
+    let t628 = t13 * fma(0.5, t568, fma(-0.5, t567, fma(0.5, t562, t108_f)));
+    let t109_f = fma(t75, t545, fma(t74, t544, fma(t73, t543, t625 + t626)));
+    let t629 = fma(t66, t576, fma(t65, t575, fma(t76, t546, t109_f) + t627 + t628));
+    let t110_f = fma(
+        t121,
+        t545,
+        fma(t120, t544, fma(t119, t543, t625 + t626 + t627 + t628)),
+    );
+    let t111_f = fma(t112, t576, fma(t111, t575, fma(t122, t546, t110_f)));
+    let t630 = fma(
+        t113,
+        fma(
+            0.5 * t13,
+            t538,
+            fma(-0.5 * t14, t539, fma(-0.5 * t13, t527, 0.5 * t14 * t528)),
+        ),
+        t111_f,
+    );
+    let t112_f = fma(-0.5, t494, fma(t71, t452, fma(-t72, t451, t168 * t450)));
+    let t631 = fma(
+        t113,
+        fma(-0.5, t509, fma(0.5, t508, fma(0.5, t495, t112_f))),
+        fma(t112, t512, fma(t111, t511, t612 + t613)),
+    );
+    let t632 = fma(t113, t445, fma(t112, t444, fma(t111, t443, t617 + t618)));
+    let t633 = fma(t113, t365, fma(t112, t364, fma(t111, t363, t622 + t623)));
     let t634 = t71 * t474;
     let t635 = t72 * t475;
-    let t636 = t14
-        * (0.5 * t480 + 0.5 * t481 + 0.5 * t486 - 0.5 * t487 - 0.5 * t496 - 0.5 * t500
-            + 0.5 * t501);
-    let t637 = t13
-        * (0.5 * t482 + 0.5 * t483 + 0.5 * t488 - 0.5 * t489 + 0.5 * t497 - 0.5 * t502
-            + 0.5 * t503);
-    let t638 = t634 + t635 + t73 * t476 + t74 * t477 + t75 * t478 + t76 * t479 + t636
-        + t637 + t65 * t514 + t66 * t515;
-    let t639 = t634 + t635 + t636 + t637 + t119 * t476 + t120 * t477 + t121 * t478
-        + t122 * t479 + t111 * t514 + t112 * t515 + t113 * t516;
-    let t640 = t634 + t635 + t636 + t637 + t165 * t476 + t166 * t477 + t167 * t478
-        + t168 * t479 + t157 * t514 + t158 * t515 + t159 * t516;
-    let t641 = t617 + t618 + t157 * t443 + t158 * t444 + t159 * t445;
-    let t642 = t622 + t623 + t157 * t363 + t158 * t364 + t159 * t365;
+    let t113_f = fma(-0.5, t487, fma(0.5, t486, fma(0.5, t481, 0.5 * t480)));
+    let t636 = t14 * fma(0.5, t501, fma(-0.5, t500, fma(-0.5, t496, t113_f)));
+    let t114_f = fma(-0.5, t489, fma(0.5, t488, fma(0.5, t483, 0.5 * t482)));
+    let t637 = t13 * fma(0.5, t503, fma(-0.5, t502, fma(0.5, t497, t114_f)));
+    let t115_f = fma(t75, t478, fma(t74, t477, fma(t73, t476, t634 + t635)));
+    let t638 = fma(t66, t515, fma(t65, t514, fma(t76, t479, t115_f) + t636 + t637));
+    let t116_f = fma(
+        t121,
+        t478,
+        fma(t120, t477, fma(t119, t476, t634 + t635 + t636 + t637)),
+    );
+    let t117_f = fma(t112, t515, fma(t111, t514, fma(t122, t479, t116_f)));
+    let t639 = fma(t113, t516, t117_f);
+    let t118_f = fma(
+        t167,
+        t478,
+        fma(t166, t477, fma(t165, t476, t634 + t635 + t636 + t637)),
+    );
+    let t119_f = fma(t158, t515, fma(t157, t514, fma(t168, t479, t118_f)));
+    let t640 = fma(t159, t516, t119_f);
+    let t641 = fma(t159, t445, fma(t158, t444, fma(t157, t443, t617 + t618)));
+    let t642 = fma(t159, t365, fma(t158, t364, fma(t157, t363, t622 + t623)));
     let t643 = t71 * t397;
     let t644 = t72 * t398;
-    let t645 = t14
-        * (0.5 * t403 + 0.5 * t404 + 0.5 * t405 + 0.5 * t412 - 0.5 * t413 - 0.5 * t424
-            + 0.5 * t425 - 0.5 * t430 + 0.5 * t431);
-    let t646 = t13
-        * (0.5 * t406 + 0.5 * t407 + 0.5 * t408 + 0.5 * t414 - 0.5 * t415 - 0.5 * t426
-            + 0.5 * t427 - 0.5 * t432 + 0.5 * t433);
-    let t647 = t643 + t644 + t73 * t399 + t74 * t400 + t75 * t401 + t76 * t402 + t645
-        + t646 + t65 * t447 + t66 * t448;
-    let t648 = t643 + t644 + t645 + t646 + t119 * t399 + t120 * t400 + t121 * t401
-        + t122 * t402 + t111 * t447 + t112 * t448 + t113 * t449;
-    let t649 = t643 + t644 + t645 + t646 + t165 * t399 + t166 * t400 + t167 * t401
-        + t168 * t402 + t157 * t447 + t158 * t448 + t159 * t449;
-    let t650 = t33 * t360 + t36 * t361 + t39 * t362 + t203 * t363 + t204 * t364
-        + t205 * t365;
+    let t120_f = fma(0.5, t412, fma(0.5, t405, fma(0.5, t404, 0.5 * t403)));
+    let t121_f = fma(0.5, t425, fma(-0.5, t424, fma(-0.5, t413, t120_f)));
+    let t645 = t14 * fma(0.5, t431, fma(-0.5, t430, t121_f));
+    let t122_f = fma(0.5, t414, fma(0.5, t408, fma(0.5, t407, 0.5 * t406)));
+    let t123_f = fma(0.5, t427, fma(-0.5, t426, fma(-0.5, t415, t122_f)));
+    let t646 = t13 * fma(0.5, t433, fma(-0.5, t432, t123_f));
+    let t124_f = fma(t75, t401, fma(t74, t400, fma(t73, t399, t643 + t644)));
+    let t647 = fma(t66, t448, fma(t65, t447, fma(t76, t402, t124_f) + t645 + t646));
+    let t125_f = fma(
+        t121,
+        t401,
+        fma(t120, t400, fma(t119, t399, t643 + t644 + t645 + t646)),
+    );
+    let t126_f = fma(t112, t448, fma(t111, t447, fma(t122, t402, t125_f)));
+    let t648 = fma(t113, t449, t126_f);
+    let t127_f = fma(
+        t167,
+        t401,
+        fma(t166, t400, fma(t165, t399, t643 + t644 + t645 + t646)),
+    );
+    let t128_f = fma(t158, t448, fma(t157, t447, fma(t168, t402, t127_f)));
+    let t649 = fma(t159, t449, t128_f);
+    let t129_f = fma(t203, t363, fma(t39, t362, fma(t36, t361, t33 * t360)));
+    let t650 = fma(t205, t365, fma(t204, t364, t129_f));
     let t651 = t71 * t315;
     let t652 = t72 * t316;
     let t653 = t14 * t366;
     let t654 = t13 * t367;
-    let t655 = t651 + t652 + t73 * t317 + t74 * t318 + t75 * t319 + t76 * t320 + t653
-        + t654 + t65 * t369 + t66 * t370;
-    let t656 = t651 + t652 + t653 + t654 + t119 * t317 + t120 * t318 + t121 * t319
-        + t122 * t320 + t111 * t369 + t112 * t370 + t113 * t371;
-    let t657 = t651 + t652 + t653 + t654 + t165 * t317 + t166 * t318 + t167 * t319
-        + t168 * t320 + t157 * t369 + t158 * t370 + t159 * t371;
-    let t658 = t212 * t315 + t213 * t316 + t214 * t317 + t215 * t318 + t216 * t319
-        + t217 * t320 + t33 * t366 + t36 * t367 + t39 * t368 + t203 * t369 + t204 * t370
-        + t205 * t371;
+    let t130_f = fma(t75, t319, fma(t74, t318, fma(t73, t317, t651 + t652)));
+    let t655 = fma(t66, t370, fma(t65, t369, fma(t76, t320, t130_f) + t653 + t654));
+    let t131_f = fma(
+        t121,
+        t319,
+        fma(t120, t318, fma(t119, t317, t651 + t652 + t653 + t654)),
+    );
+    let t132_f = fma(t112, t370, fma(t111, t369, fma(t122, t320, t131_f)));
+    let t656 = fma(t113, t371, t132_f);
+    let t133_f = fma(
+        t167,
+        t319,
+        fma(t166, t318, fma(t165, t317, t651 + t652 + t653 + t654)),
+    );
+    let t134_f = fma(t158, t370, fma(t157, t369, fma(t168, t320, t133_f)));
+    let t657 = fma(t159, t371, t134_f);
+    let t135_f = fma(t215, t318, fma(t214, t317, fma(t213, t316, t212 * t315)));
+    let t136_f = fma(t33, t366, fma(t217, t320, fma(t216, t319, t135_f)));
+    let t137_f = fma(t203, t369, fma(t39, t368, fma(t36, t367, t136_f)));
+    let t658 = fma(t205, t371, fma(t204, t370, t137_f));
     let t659 = 1.0 / t604;
     let t660 = t591 * t659;
     let t661 = t543 * t659;
     let t662 = t476 * t659;
     let t663 = t399 * t659;
     let t664 = t317 * t659;
-    let t665 = t14 * t589 + t13 * t590 + t65 * t592 + t66 * t593 - t604 * t660 * t660;
+    let t138_f = fma(t66, t593, fma(t65, t592, fma(t13, t590, t14 * t589)));
+    let t665 = fma(-t604 * t660, t660, t138_f);
     let t666 = 1.0 / t665;
-    let t667 = t666 * (t607 + t608 + t65 * t544 + t66 * t545 - t604 * t660 * t661);
-    let t668 = t666 * (t610 + t611 + t65 * t477 + t66 * t478 - t604 * t660 * t662);
-    let t669 = t666 * (t615 + t616 + t65 * t400 + t66 * t401 - t604 * t660 * t663);
-    let t670 = t666 * (t620 + t621 + t65 * t318 + t66 * t319 - t604 * t660 * t664);
-    let t671 = t607 + t608 + t111 * t544 + t112 * t545 + t113 * t546 - t604 * t661 * t661
-        - t665 * t667 * t667;
+    let t667 = t666
+        * fma(-t604 * t660, t661, fma(t66, t545, fma(t65, t544, t607 + t608)));
+    let t668 = t666
+        * fma(-t604 * t660, t662, fma(t66, t478, fma(t65, t477, t610 + t611)));
+    let t669 = t666
+        * fma(-t604 * t660, t663, fma(t66, t401, fma(t65, t400, t615 + t616)));
+    let t670 = t666
+        * fma(-t604 * t660, t664, fma(t66, t319, fma(t65, t318, t620 + t621)));
+    let t139_f = fma(t113, t546, fma(t112, t545, fma(t111, t544, t607 + t608)));
+    let t671 = fma(-t665 * t667, t667, fma(-t604 * t661, t661, t139_f));
     let t672 = 1.0 / t671;
-    let t673 = t672
-        * (t610 + t611 + t111 * t477 + t112 * t478 + t113 * t479 - t604 * t661 * t662
-            - t665 * t667 * t668);
-    let t674 = t672
-        * (t615 + t616 + t111 * t400 + t112 * t401 + t113 * t402 - t604 * t661 * t663
-            - t665 * t667 * t669);
-    let t675 = t672
-        * (t620 + t621 + t111 * t318 + t112 * t319 + t113 * t320 - t604 * t661 * t664
-            - t665 * t667 * t670);
-    let t676 = t610 + t611 + t157 * t477 + t158 * t478 + t159 * t479 - t604 * t662 * t662
-        - t665 * t668 * t668 - t671 * t673 * t673;
+    let t140_f = fma(t113, t479, fma(t112, t478, fma(t111, t477, t610 + t611)));
+    let t673 = t672 * fma(-t665 * t667, t668, fma(-t604 * t661, t662, t140_f));
+    let t141_f = fma(t113, t402, fma(t112, t401, fma(t111, t400, t615 + t616)));
+    let t674 = t672 * fma(-t665 * t667, t669, fma(-t604 * t661, t663, t141_f));
+    let t142_f = fma(t113, t320, fma(t112, t319, fma(t111, t318, t620 + t621)));
+    let t675 = t672 * fma(-t665 * t667, t670, fma(-t604 * t661, t664, t142_f));
+    let t143_f = fma(t159, t479, fma(t158, t478, fma(t157, t477, t610 + t611)));
+    let t676 = fma(
+        -t671 * t673,
+        t673,
+        fma(-t665 * t668, t668, fma(-t604 * t662, t662, t143_f)),
+    );
     let t677 = 1.0 / t676;
+    let t144_f = fma(t159, t402, fma(t158, t401, fma(t157, t400, t615 + t616)));
     let t678 = t677
-        * (t615 + t616 + t157 * t400 + t158 * t401 + t159 * t402 - t604 * t662 * t663
-            - t665 * t668 * t669 - t671 * t673 * t674);
+        * fma(
+            -t671 * t673,
+            t674,
+            fma(-t665 * t668, t669, fma(-t604 * t662, t663, t144_f)),
+        );
+    let t145_f = fma(t159, t320, fma(t158, t319, fma(t157, t318, t620 + t621)));
     let t679 = t677
-        * (t620 + t621 + t157 * t318 + t158 * t319 + t159 * t320 - t604 * t662 * t664
-            - t665 * t668 * t670 - t671 * t673 * t675);
-    let t680 = t33 * t397 + t36 * t398 + t39 * t399 + t203 * t400 + t204 * t401
-        + t205 * t402 - t604 * t663 * t663 - t665 * t669 * t669 - t671 * t674 * t674
-        - t676 * t678 * t678;
+        * fma(
+            -t671 * t673,
+            t675,
+            fma(-t665 * t668, t670, fma(-t604 * t662, t664, t145_f)),
+        );
+    let t146_f = fma(t203, t400, fma(t39, t399, fma(t36, t398, t33 * t397)));
+    let t147_f = fma(-t604 * t663, t663, fma(t205, t402, fma(t204, t401, t146_f)));
+    let t680 = fma(
+        -t676 * t678,
+        t678,
+        fma(-t671 * t674, t674, fma(-t665 * t669, t669, t147_f)),
+    );
     let t681 = 1.0 / t680;
+    let t148_f = fma(t203, t318, fma(t39, t317, fma(t36, t316, t33 * t315)));
+    let t149_f = fma(-t604 * t663, t664, fma(t205, t320, fma(t204, t319, t148_f)));
     let t682 = t681
-        * (t33 * t315 + t36 * t316 + t39 * t317 + t203 * t318 + t204 * t319 + t205 * t320
-            - t604 * t663 * t664 - t665 * t669 * t670 - t671 * t674 * t675
-            - t676 * t678 * t679);
+        * fma(
+            -t676 * t678,
+            t679,
+            fma(-t671 * t674, t675, fma(-t665 * t669, t670, t149_f)),
+        );
+    let t150_f = fma(
+        -t665 * t670,
+        t670,
+        fma(-t604 * t664, t664, fma(p.m6, t11 + t12, p.i6xx)),
+    );
     let t683 = 1.0
-        / (p.i6xx + p.m6 * (t11 + t12) - t604 * t664 * t664 - t665 * t670 * t670
-            - t671 * t675 * t675 - t676 * t679 * t679 - t680 * t682 * t682);
+        / fma(
+            -t680 * t682,
+            t682,
+            fma(-t676 * t679, t679, fma(-t671 * t675, t675, t150_f)),
+        );
     let t684 = 1.0 / p.r_weight[0];
     let t685 = 1.0 / p.r_weight[1];
     let t686 = 1.0 / p.r_weight[2];
     let t687 = 1.0 / p.r_weight[3];
     let t688 = 1.0 / p.r_weight[4];
     let t689 = 1.0 / p.r_weight[5];
-    let t690 = s1_8 - s1_7 * t660;
-    let t691 = s1_9 - s1_7 * t661 - t667 * t690;
-    let t692 = s1_10 - s1_7 * t662 - t668 * t690 - t673 * t691;
-    let t693 = s1_11 - s1_7 * t663 - t669 * t690 - t674 * t691 - t678 * t692;
-    let t694 = t683
-        * (s1_12 - s1_7 * t664 - t670 * t690 - t675 * t691 - t679 * t692 - t682 * t693);
-    let t695 = t681 * t693 - t682 * t694;
-    let t696 = t677 * t692 - t678 * t695 - t679 * t694;
-    let t697 = t672 * t691 - t673 * t696 - t674 * t695 - t675 * t694;
-    let t698 = t666 * t690 - t667 * t697 - t668 * t696 - t669 * t695 - t670 * t694;
-    let t699 = s1_7 * t659 - t660 * t698 - t661 * t697 - t662 * t696 - t663 * t695
-        - t664 * t694;
-    let t700 = s2_8 - s2_7 * t660;
-    let t701 = s2_9 - s2_7 * t661 - t667 * t700;
-    let t702 = s2_10 - s2_7 * t662 - t668 * t700 - t673 * t701;
-    let t703 = s2_11 - s2_7 * t663 - t669 * t700 - t674 * t701 - t678 * t702;
-    let t704 = t683
-        * (s2_12 - s2_7 * t664 - t670 * t700 - t675 * t701 - t679 * t702 - t682 * t703);
-    let t705 = t681 * t703 - t682 * t704;
-    let t706 = t677 * t702 - t678 * t705 - t679 * t704;
-    let t707 = t672 * t701 - t673 * t706 - t674 * t705 - t675 * t704;
-    let t708 = t666 * t700 - t667 * t707 - t668 * t706 - t669 * t705 - t670 * t704;
-    let t709 = s2_7 * t659 - t660 * t708 - t661 * t707 - t662 * t706 - t663 * t705
-        - t664 * t704;
-    let t710 = s3_8 - s3_7 * t660;
-    let t711 = s3_9 - s3_7 * t661 - t667 * t710;
-    let t712 = s3_10 - s3_7 * t662 - t668 * t710 - t673 * t711;
-    let t713 = s3_11 - s3_7 * t663 - t669 * t710 - t674 * t711 - t678 * t712;
-    let t714 = t683
-        * (s3_12 - s3_7 * t664 - t670 * t710 - t675 * t711 - t679 * t712 - t682 * t713);
-    let t715 = t681 * t713 - t682 * t714;
-    let t716 = t677 * t712 - t678 * t715 - t679 * t714;
-    let t717 = t672 * t711 - t673 * t716 - t674 * t715 - t675 * t714;
-    let t718 = t666 * t710 - t667 * t717 - t668 * t716 - t669 * t715 - t670 * t714;
-    let t719 = s3_7 * t659 - t660 * t718 - t661 * t717 - t662 * t716 - t663 * t715
-        - t664 * t714;
-    let t720 = s4_8 - s4_7 * t660;
-    let t721 = s4_9 - s4_7 * t661 - t667 * t720;
-    let t722 = s4_10 - s4_7 * t662 - t668 * t720 - t673 * t721;
-    let t723 = s4_11 - s4_7 * t663 - t669 * t720 - t674 * t721 - t678 * t722;
-    let t724 = t683
-        * (s4_12 - s4_7 * t664 - t670 * t720 - t675 * t721 - t679 * t722 - t682 * t723);
-    let t725 = t681 * t723 - t682 * t724;
-    let t726 = t677 * t722 - t678 * t725 - t679 * t724;
-    let t727 = t672 * t721 - t673 * t726 - t674 * t725 - t675 * t724;
-    let t728 = t666 * t720 - t667 * t727 - t668 * t726 - t669 * t725 - t670 * t724;
-    let t729 = s4_7 * t659 - t660 * t728 - t661 * t727 - t662 * t726 - t663 * t725
-        - t664 * t724;
-    let t730 = s5_8 - s5_7 * t660;
-    let t731 = s5_9 - s5_7 * t661 - t667 * t730;
-    let t732 = s5_10 - s5_7 * t662 - t668 * t730 - t673 * t731;
-    let t733 = s5_11 - s5_7 * t663 - t669 * t730 - t674 * t731 - t678 * t732;
-    let t734 = t683
-        * (s5_12 - s5_7 * t664 - t670 * t730 - t675 * t731 - t679 * t732 - t682 * t733);
-    let t735 = t681 * t733 - t682 * t734;
-    let t736 = t677 * t732 - t678 * t735 - t679 * t734;
-    let t737 = t672 * t731 - t673 * t736 - t674 * t735 - t675 * t734;
-    let t738 = t666 * t730 - t667 * t737 - t668 * t736 - t669 * t735 - t670 * t734;
-    let t739 = s5_7 * t659 - t660 * t738 - t661 * t737 - t662 * t736 - t663 * t735
-        - t664 * t734;
-    let t740 = s6_8 - s6_7 * t660;
-    let t741 = s6_9 - s6_7 * t661 - t667 * t740;
-    let t742 = s6_10 - s6_7 * t662 - t668 * t740 - t673 * t741;
-    let t743 = s6_11 - s6_7 * t663 - t669 * t740 - t674 * t741 - t678 * t742;
-    let t744 = t683
-        * (s6_12 - s6_7 * t664 - t670 * t740 - t675 * t741 - t679 * t742 - t682 * t743);
-    let t745 = t681 * t743 - t682 * t744;
-    let t746 = t677 * t742 - t678 * t745 - t679 * t744;
-    let t747 = t672 * t741 - t673 * t746 - t674 * t745 - t675 * t744;
-    let t748 = t666 * t740 - t667 * t747 - t668 * t746 - t669 * t745 - t670 * t744;
-    let t749 = s6_7 * t659 - t660 * t748 - t661 * t747 - t662 * t746 - t663 * t745
-        - t664 * t744;
-    let t750 = s7_8 - s7_7 * t660;
-    let t751 = s7_9 - s7_7 * t661 - t667 * t750;
-    let t752 = s7_10 - s7_7 * t662 - t668 * t750 - t673 * t751;
-    let t753 = s7_11 - s7_7 * t663 - t669 * t750 - t674 * t751 - t678 * t752;
-    let t754 = t683
-        * (s7_12 - s7_7 * t664 - t670 * t750 - t675 * t751 - t679 * t752 - t682 * t753);
-    let t755 = t681 * t753 - t682 * t754;
-    let t756 = t677 * t752 - t678 * t755 - t679 * t754;
-    let t757 = t672 * t751 - t673 * t756 - t674 * t755 - t675 * t754;
-    let t758 = t666 * t750 - t667 * t757 - t668 * t756 - t669 * t755 - t670 * t754;
-    let t759 = s7_7 * t659 - t660 * t758 - t661 * t757 - t662 * t756 - t663 * t755
-        - t664 * t754;
-    let t760 = s8_8 - s7_8 * t660;
-    let t761 = s8_9 - s7_8 * t661 - t667 * t760;
-    let t762 = s8_10 - s7_8 * t662 - t668 * t760 - t673 * t761;
-    let t763 = s8_11 - s7_8 * t663 - t669 * t760 - t674 * t761 - t678 * t762;
-    let t764 = t683
-        * (s8_12 - s7_8 * t664 - t670 * t760 - t675 * t761 - t679 * t762 - t682 * t763);
-    let t765 = t681 * t763 - t682 * t764;
-    let t766 = t677 * t762 - t678 * t765 - t679 * t764;
-    let t767 = t672 * t761 - t673 * t766 - t674 * t765 - t675 * t764;
-    let t768 = t666 * t760 - t667 * t767 - t668 * t766 - t669 * t765 - t670 * t764;
-    let t769 = s7_8 * t659 - t660 * t768 - t661 * t767 - t662 * t766 - t663 * t765
-        - t664 * t764;
-    let t770 = s8_9 - s7_9 * t660;
-    let t771 = s9_9 - s7_9 * t661 - t667 * t770;
-    let t772 = s9_10 - s7_9 * t662 - t668 * t770 - t673 * t771;
-    let t773 = s9_11 - s7_9 * t663 - t669 * t770 - t674 * t771 - t678 * t772;
-    let t774 = t683
-        * (s9_12 - s7_9 * t664 - t670 * t770 - t675 * t771 - t679 * t772 - t682 * t773);
-    let t775 = t681 * t773 - t682 * t774;
-    let t776 = t677 * t772 - t678 * t775 - t679 * t774;
-    let t777 = t672 * t771 - t673 * t776 - t674 * t775 - t675 * t774;
-    let t778 = t666 * t770 - t667 * t777 - t668 * t776 - t669 * t775 - t670 * t774;
-    let t779 = s7_9 * t659 - t660 * t778 - t661 * t777 - t662 * t776 - t663 * t775
-        - t664 * t774;
-    let t780 = s8_10 - s7_10 * t660;
-    let t781 = s9_10 - s7_10 * t661 - t667 * t780;
-    let t782 = s10_10 - s7_10 * t662 - t668 * t780 - t673 * t781;
-    let t783 = s10_11 - s7_10 * t663 - t669 * t780 - t674 * t781 - t678 * t782;
-    let t784 = t683
-        * (s10_12 - s7_10 * t664 - t670 * t780 - t675 * t781 - t679 * t782
-            - t682 * t783);
-    let t785 = t681 * t783 - t682 * t784;
-    let t786 = t677 * t782 - t678 * t785 - t679 * t784;
-    let t787 = t672 * t781 - t673 * t786 - t674 * t785 - t675 * t784;
-    let t788 = t666 * t780 - t667 * t787 - t668 * t786 - t669 * t785 - t670 * t784;
-    let t789 = s7_10 * t659 - t660 * t788 - t661 * t787 - t662 * t786 - t663 * t785
-        - t664 * t784;
-    let t790 = s8_11 - s7_11 * t660;
-    let t791 = s9_11 - s7_11 * t661 - t667 * t790;
-    let t792 = s10_11 - s7_11 * t662 - t668 * t790 - t673 * t791;
-    let t793 = s11_11 - s7_11 * t663 - t669 * t790 - t674 * t791 - t678 * t792;
-    let t794 = t683
-        * (s11_12 - s7_11 * t664 - t670 * t790 - t675 * t791 - t679 * t792
-            - t682 * t793);
-    let t795 = t681 * t793 - t682 * t794;
-    let t796 = t677 * t792 - t678 * t795 - t679 * t794;
-    let t797 = t672 * t791 - t673 * t796 - t674 * t795 - t675 * t794;
-    let t798 = t666 * t790 - t667 * t797 - t668 * t796 - t669 * t795 - t670 * t794;
-    let t799 = s7_11 * t659 - t660 * t798 - t661 * t797 - t662 * t796 - t663 * t795
-        - t664 * t794;
-    let t800 = s8_12 - s7_12 * t660;
-    let t801 = s9_12 - s7_12 * t661 - t667 * t800;
-    let t802 = s10_12 - s7_12 * t662 - t668 * t800 - t673 * t801;
-    let t803 = s11_12 - s7_12 * t663 - t669 * t800 - t674 * t801 - t678 * t802;
-    let t804 = t683
-        * (s12_12 - s7_12 * t664 - t670 * t800 - t675 * t801 - t679 * t802
-            - t682 * t803);
-    let t805 = t681 * t803 - t682 * t804;
-    let t806 = t677 * t802 - t678 * t805 - t679 * t804;
-    let t807 = t672 * t801 - t673 * t806 - t674 * t805 - t675 * t804;
-    let t808 = t666 * t800 - t667 * t807 - t668 * t806 - t669 * t805 - t670 * t804;
-    let t809 = s7_12 * t659 - t660 * t808 - t661 * t807 - t662 * t806 - t663 * t805
-        - t664 * t804;
+    let t690 = fma(-s1_7, t660, s1_8);
+    let t691 = fma(-t667, t690, fma(-s1_7, t661, s1_9));
+    let t692 = fma(-t673, t691, fma(-t668, t690, fma(-s1_7, t662, s1_10)));
+    let t151_f = fma(-t674, t691, fma(-t669, t690, fma(-s1_7, t663, s1_11)));
+    let t693 = fma(-t678, t692, t151_f);
+    let t152_f = fma(-t675, t691, fma(-t670, t690, fma(-s1_7, t664, s1_12)));
+    let t694 = t683 * fma(-t682, t693, fma(-t679, t692, t152_f));
+    let t695 = fma(-t682, t694, t681 * t693);
+    let t696 = fma(-t679, t694, fma(-t678, t695, t677 * t692));
+    let t697 = fma(-t675, t694, fma(-t674, t695, fma(-t673, t696, t672 * t691)));
+    let t153_f = fma(-t669, t695, fma(-t668, t696, fma(-t667, t697, t666 * t690)));
+    let t698 = fma(-t670, t694, t153_f);
+    let t154_f = fma(-t662, t696, fma(-t661, t697, fma(-t660, t698, s1_7 * t659)));
+    let t699 = fma(-t664, t694, fma(-t663, t695, t154_f));
+    let t700 = fma(-s2_7, t660, s2_8);
+    let t701 = fma(-t667, t700, fma(-s2_7, t661, s2_9));
+    let t702 = fma(-t673, t701, fma(-t668, t700, fma(-s2_7, t662, s2_10)));
+    let t155_f = fma(-t674, t701, fma(-t669, t700, fma(-s2_7, t663, s2_11)));
+    let t703 = fma(-t678, t702, t155_f);
+    let t156_f = fma(-t675, t701, fma(-t670, t700, fma(-s2_7, t664, s2_12)));
+    let t704 = t683 * fma(-t682, t703, fma(-t679, t702, t156_f));
+    let t705 = fma(-t682, t704, t681 * t703);
+    let t706 = fma(-t679, t704, fma(-t678, t705, t677 * t702));
+    let t707 = fma(-t675, t704, fma(-t674, t705, fma(-t673, t706, t672 * t701)));
+    let t157_f = fma(-t669, t705, fma(-t668, t706, fma(-t667, t707, t666 * t700)));
+    let t708 = fma(-t670, t704, t157_f);
+    let t158_f = fma(-t662, t706, fma(-t661, t707, fma(-t660, t708, s2_7 * t659)));
+    let t709 = fma(-t664, t704, fma(-t663, t705, t158_f));
+    let t710 = fma(-s3_7, t660, s3_8);
+    let t711 = fma(-t667, t710, fma(-s3_7, t661, s3_9));
+    let t712 = fma(-t673, t711, fma(-t668, t710, fma(-s3_7, t662, s3_10)));
+    let t159_f = fma(-t674, t711, fma(-t669, t710, fma(-s3_7, t663, s3_11)));
+    let t713 = fma(-t678, t712, t159_f);
+    let t160_f = fma(-t675, t711, fma(-t670, t710, fma(-s3_7, t664, s3_12)));
+    let t714 = t683 * fma(-t682, t713, fma(-t679, t712, t160_f));
+    let t715 = fma(-t682, t714, t681 * t713);
+    let t716 = fma(-t679, t714, fma(-t678, t715, t677 * t712));
+    let t717 = fma(-t675, t714, fma(-t674, t715, fma(-t673, t716, t672 * t711)));
+    let t161_f = fma(-t669, t715, fma(-t668, t716, fma(-t667, t717, t666 * t710)));
+    let t718 = fma(-t670, t714, t161_f);
+    let t162_f = fma(-t662, t716, fma(-t661, t717, fma(-t660, t718, s3_7 * t659)));
+    let t719 = fma(-t664, t714, fma(-t663, t715, t162_f));
+    let t720 = fma(-s4_7, t660, s4_8);
+    let t721 = fma(-t667, t720, fma(-s4_7, t661, s4_9));
+    let t722 = fma(-t673, t721, fma(-t668, t720, fma(-s4_7, t662, s4_10)));
+    let t163_f = fma(-t674, t721, fma(-t669, t720, fma(-s4_7, t663, s4_11)));
+    let t723 = fma(-t678, t722, t163_f);
+    let t164_f = fma(-t675, t721, fma(-t670, t720, fma(-s4_7, t664, s4_12)));
+    let t724 = t683 * fma(-t682, t723, fma(-t679, t722, t164_f));
+    let t725 = fma(-t682, t724, t681 * t723);
+    let t726 = fma(-t679, t724, fma(-t678, t725, t677 * t722));
+    let t727 = fma(-t675, t724, fma(-t674, t725, fma(-t673, t726, t672 * t721)));
+    let t165_f = fma(-t669, t725, fma(-t668, t726, fma(-t667, t727, t666 * t720)));
+    let t728 = fma(-t670, t724, t165_f);
+    let t166_f = fma(-t662, t726, fma(-t661, t727, fma(-t660, t728, s4_7 * t659)));
+    let t729 = fma(-t664, t724, fma(-t663, t725, t166_f));
+    let t730 = fma(-s5_7, t660, s5_8);
+    let t731 = fma(-t667, t730, fma(-s5_7, t661, s5_9));
+    let t732 = fma(-t673, t731, fma(-t668, t730, fma(-s5_7, t662, s5_10)));
+    let t167_f = fma(-t674, t731, fma(-t669, t730, fma(-s5_7, t663, s5_11)));
+    let t733 = fma(-t678, t732, t167_f);
+    let t168_f = fma(-t675, t731, fma(-t670, t730, fma(-s5_7, t664, s5_12)));
+    let t734 = t683 * fma(-t682, t733, fma(-t679, t732, t168_f));
+    let t735 = fma(-t682, t734, t681 * t733);
+    let t736 = fma(-t679, t734, fma(-t678, t735, t677 * t732));
+    let t737 = fma(-t675, t734, fma(-t674, t735, fma(-t673, t736, t672 * t731)));
+    let t169_f = fma(-t669, t735, fma(-t668, t736, fma(-t667, t737, t666 * t730)));
+    let t738 = fma(-t670, t734, t169_f);
+    let t170_f = fma(-t662, t736, fma(-t661, t737, fma(-t660, t738, s5_7 * t659)));
+    let t739 = fma(-t664, t734, fma(-t663, t735, t170_f));
+    let t740 = fma(-s6_7, t660, s6_8);
+    let t741 = fma(-t667, t740, fma(-s6_7, t661, s6_9));
+    let t742 = fma(-t673, t741, fma(-t668, t740, fma(-s6_7, t662, s6_10)));
+    let t171_f = fma(-t674, t741, fma(-t669, t740, fma(-s6_7, t663, s6_11)));
+    let t743 = fma(-t678, t742, t171_f);
+    let t172_f = fma(-t675, t741, fma(-t670, t740, fma(-s6_7, t664, s6_12)));
+    let t744 = t683 * fma(-t682, t743, fma(-t679, t742, t172_f));
+    let t745 = fma(-t682, t744, t681 * t743);
+    let t746 = fma(-t679, t744, fma(-t678, t745, t677 * t742));
+    let t747 = fma(-t675, t744, fma(-t674, t745, fma(-t673, t746, t672 * t741)));
+    let t173_f = fma(-t669, t745, fma(-t668, t746, fma(-t667, t747, t666 * t740)));
+    let t748 = fma(-t670, t744, t173_f);
+    let t174_f = fma(-t662, t746, fma(-t661, t747, fma(-t660, t748, s6_7 * t659)));
+    let t749 = fma(-t664, t744, fma(-t663, t745, t174_f));
+    let t750 = fma(-s7_7, t660, s7_8);
+    let t751 = fma(-t667, t750, fma(-s7_7, t661, s7_9));
+    let t752 = fma(-t673, t751, fma(-t668, t750, fma(-s7_7, t662, s7_10)));
+    let t175_f = fma(-t674, t751, fma(-t669, t750, fma(-s7_7, t663, s7_11)));
+    let t753 = fma(-t678, t752, t175_f);
+    let t176_f = fma(-t675, t751, fma(-t670, t750, fma(-s7_7, t664, s7_12)));
+    let t754 = t683 * fma(-t682, t753, fma(-t679, t752, t176_f));
+    let t755 = fma(-t682, t754, t681 * t753);
+    let t756 = fma(-t679, t754, fma(-t678, t755, t677 * t752));
+    let t757 = fma(-t675, t754, fma(-t674, t755, fma(-t673, t756, t672 * t751)));
+    let t177_f = fma(-t669, t755, fma(-t668, t756, fma(-t667, t757, t666 * t750)));
+    let t758 = fma(-t670, t754, t177_f);
+    let t178_f = fma(-t662, t756, fma(-t661, t757, fma(-t660, t758, s7_7 * t659)));
+    let t759 = fma(-t664, t754, fma(-t663, t755, t178_f));
+    let t760 = fma(-s7_8, t660, s8_8);
+    let t761 = fma(-t667, t760, fma(-s7_8, t661, s8_9));
+    let t762 = fma(-t673, t761, fma(-t668, t760, fma(-s7_8, t662, s8_10)));
+    let t179_f = fma(-t674, t761, fma(-t669, t760, fma(-s7_8, t663, s8_11)));
+    let t763 = fma(-t678, t762, t179_f);
+    let t180_f = fma(-t675, t761, fma(-t670, t760, fma(-s7_8, t664, s8_12)));
+    let t764 = t683 * fma(-t682, t763, fma(-t679, t762, t180_f));
+    let t765 = fma(-t682, t764, t681 * t763);
+    let t766 = fma(-t679, t764, fma(-t678, t765, t677 * t762));
+    let t767 = fma(-t675, t764, fma(-t674, t765, fma(-t673, t766, t672 * t761)));
+    let t181_f = fma(-t669, t765, fma(-t668, t766, fma(-t667, t767, t666 * t760)));
+    let t768 = fma(-t670, t764, t181_f);
+    let t182_f = fma(-t662, t766, fma(-t661, t767, fma(-t660, t768, s7_8 * t659)));
+    let t769 = fma(-t664, t764, fma(-t663, t765, t182_f));
+    let t770 = fma(-s7_9, t660, s8_9);
+    let t771 = fma(-t667, t770, fma(-s7_9, t661, s9_9));
+    let t772 = fma(-t673, t771, fma(-t668, t770, fma(-s7_9, t662, s9_10)));
+    let t183_f = fma(-t674, t771, fma(-t669, t770, fma(-s7_9, t663, s9_11)));
+    let t773 = fma(-t678, t772, t183_f);
+    let t184_f = fma(-t675, t771, fma(-t670, t770, fma(-s7_9, t664, s9_12)));
+    let t774 = t683 * fma(-t682, t773, fma(-t679, t772, t184_f));
+    let t775 = fma(-t682, t774, t681 * t773);
+    let t776 = fma(-t679, t774, fma(-t678, t775, t677 * t772));
+    let t777 = fma(-t675, t774, fma(-t674, t775, fma(-t673, t776, t672 * t771)));
+    let t185_f = fma(-t669, t775, fma(-t668, t776, fma(-t667, t777, t666 * t770)));
+    let t778 = fma(-t670, t774, t185_f);
+    let t186_f = fma(-t662, t776, fma(-t661, t777, fma(-t660, t778, s7_9 * t659)));
+    let t779 = fma(-t664, t774, fma(-t663, t775, t186_f));
+    let t780 = fma(-s7_10, t660, s8_10);
+    let t781 = fma(-t667, t780, fma(-s7_10, t661, s9_10));
+    let t782 = fma(-t673, t781, fma(-t668, t780, fma(-s7_10, t662, s10_10)));
+    let t187_f = fma(-t674, t781, fma(-t669, t780, fma(-s7_10, t663, s10_11)));
+    let t783 = fma(-t678, t782, t187_f);
+    let t188_f = fma(-t675, t781, fma(-t670, t780, fma(-s7_10, t664, s10_12)));
+    let t784 = t683 * fma(-t682, t783, fma(-t679, t782, t188_f));
+    let t785 = fma(-t682, t784, t681 * t783);
+    let t786 = fma(-t679, t784, fma(-t678, t785, t677 * t782));
+    let t787 = fma(-t675, t784, fma(-t674, t785, fma(-t673, t786, t672 * t781)));
+    let t189_f = fma(-t669, t785, fma(-t668, t786, fma(-t667, t787, t666 * t780)));
+    let t788 = fma(-t670, t784, t189_f);
+    let t190_f = fma(-t662, t786, fma(-t661, t787, fma(-t660, t788, s7_10 * t659)));
+    let t789 = fma(-t664, t784, fma(-t663, t785, t190_f));
+    let t790 = fma(-s7_11, t660, s8_11);
+    let t791 = fma(-t667, t790, fma(-s7_11, t661, s9_11));
+    let t792 = fma(-t673, t791, fma(-t668, t790, fma(-s7_11, t662, s10_11)));
+    let t191_f = fma(-t674, t791, fma(-t669, t790, fma(-s7_11, t663, s11_11)));
+    let t793 = fma(-t678, t792, t191_f);
+    let t192_f = fma(-t675, t791, fma(-t670, t790, fma(-s7_11, t664, s11_12)));
+    let t794 = t683 * fma(-t682, t793, fma(-t679, t792, t192_f));
+    let t795 = fma(-t682, t794, t681 * t793);
+    let t796 = fma(-t679, t794, fma(-t678, t795, t677 * t792));
+    let t797 = fma(-t675, t794, fma(-t674, t795, fma(-t673, t796, t672 * t791)));
+    let t193_f = fma(-t669, t795, fma(-t668, t796, fma(-t667, t797, t666 * t790)));
+    let t798 = fma(-t670, t794, t193_f);
+    let t194_f = fma(-t662, t796, fma(-t661, t797, fma(-t660, t798, s7_11 * t659)));
+    let t799 = fma(-t664, t794, fma(-t663, t795, t194_f));
+    let t800 = fma(-s7_12, t660, s8_12);
+    let t801 = fma(-t667, t800, fma(-s7_12, t661, s9_12));
+    let t802 = fma(-t673, t801, fma(-t668, t800, fma(-s7_12, t662, s10_12)));
+    let t195_f = fma(-t674, t801, fma(-t669, t800, fma(-s7_12, t663, s11_12)));
+    let t803 = fma(-t678, t802, t195_f);
+    let t196_f = fma(-t675, t801, fma(-t670, t800, fma(-s7_12, t664, s12_12)));
+    let t804 = t683 * fma(-t682, t803, fma(-t679, t802, t196_f));
+    let t805 = fma(-t682, t804, t681 * t803);
+    let t806 = fma(-t679, t804, fma(-t678, t805, t677 * t802));
+    let t807 = fma(-t675, t804, fma(-t674, t805, fma(-t673, t806, t672 * t801)));
+    let t197_f = fma(-t669, t805, fma(-t668, t806, fma(-t667, t807, t666 * t800)));
+    let t808 = fma(-t670, t804, t197_f);
+    let t198_f = fma(-t662, t806, fma(-t661, t807, fma(-t660, t808, s7_12 * t659)));
+    let t809 = fma(-t664, t804, fma(-t663, t805, t198_f));
+    let t199_f = fma(
+        t686 * t697,
+        t697,
+        fma(t685 * t698, t698, fma(t684 * t699, t699, -p.q_weight[0])),
+    );
+    let t200_f = fma(
+        t687 * t696,
+        t706,
+        fma(t686 * t697, t707, fma(t685 * t698, t708, t684 * t699 * t709)),
+    );
+    let t201_f = fma(
+        t687 * t696,
+        t716,
+        fma(t686 * t697, t717, fma(t685 * t698, t718, t684 * t699 * t719)),
+    );
+    let t202_f = fma(
+        t687 * t696,
+        t726,
+        fma(t686 * t697, t727, fma(t685 * t698, t728, t684 * t699 * t729)),
+    );
+    let t203_f = fma(
+        t687 * t696,
+        t736,
+        fma(t686 * t697, t737, fma(t685 * t698, t738, t684 * t699 * t739)),
+    );
+    let t204_f = fma(
+        t687 * t696,
+        t746,
+        fma(t686 * t697, t747, fma(t685 * t698, t748, t684 * t699 * t749)),
+    );
+    let t205_f = fma(t574, t697, fma(t603, t698, fma(t605, t699, -s1_1)));
+    let t206_f = fma(t368, t694, fma(t446, t695, fma(t513, t696, t205_f)));
+    let t207_f = fma(
+        t686 * t697,
+        t757,
+        fma(t685 * t698, t758, fma(t684 * t699, t759, t206_f)),
+    );
+    let t208_f = fma(t629, t697, fma(t606, t698, fma(t602, t699, -s1_2)));
+    let t209_f = fma(t655, t694, fma(t647, t695, fma(t638, t696, t208_f)));
+    let t210_f = fma(
+        t686 * t697,
+        t767,
+        fma(t685 * t698, t768, fma(t684 * t699, t769, t209_f)),
+    );
+    let t211_f = fma(t630, t697, fma(t609, t698, fma(t573, t699, -s1_3)));
+    let t212_f = fma(t656, t694, fma(t648, t695, fma(t639, t696, t211_f)));
+    let t213_f = fma(
+        t686 * t697,
+        t777,
+        fma(t685 * t698, t778, fma(t684 * t699, t779, t212_f)),
+    );
+    let t214_f = fma(t631, t697, fma(t614, t698, fma(t510, t699, -s1_4)));
+    let t215_f = fma(t657, t694, fma(t649, t695, fma(t640, t696, t214_f)));
+    let t216_f = fma(
+        t686 * t697,
+        t787,
+        fma(t685 * t698, t788, fma(t684 * t699, t789, t215_f)),
+    );
+    let t217_f = fma(t632, t697, fma(t619, t698, fma(t442, t699, -s1_5)));
+    let t218_f = fma(t658, t694, fma(dq6 * t61, t695, fma(t641, t696, t217_f)));
+    let t219_f = fma(
+        t686 * t697,
+        t797,
+        fma(t685 * t698, t798, fma(t684 * t699, t799, t218_f)),
+    );
+    let t220_f = fma(t633, t697, fma(t624, t698, fma(t362, t699, -s1_6)));
+    let t221_f = fma(t684 * t699, t809, fma(t650, t695, fma(t642, t696, t220_f)));
+    let t222_f = fma(
+        t687 * t696,
+        t806,
+        fma(t686 * t697, t807, fma(t685 * t698, t808, t221_f)),
+    );
+    let t223_f = fma(
+        t686 * t707,
+        t707,
+        fma(t685 * t708, t708, fma(t684 * t709, t709, -p.q_weight[1])),
+    );
+    let t224_f = fma(
+        t687 * t706,
+        t716,
+        fma(t686 * t707, t717, fma(t685 * t708, t718, t684 * t709 * t719)),
+    );
+    let t225_f = fma(
+        t687 * t706,
+        t726,
+        fma(t686 * t707, t727, fma(t685 * t708, t728, t684 * t709 * t729)),
+    );
+    let t226_f = fma(
+        t687 * t706,
+        t736,
+        fma(t686 * t707, t737, fma(t685 * t708, t738, t684 * t709 * t739)),
+    );
+    let t227_f = fma(
+        t687 * t706,
+        t746,
+        fma(t686 * t707, t747, fma(t685 * t708, t748, t684 * t709 * t749)),
+    );
+    let t228_f = fma(t574, t707, fma(t603, t708, fma(t605, t709, -s1_2)));
+    let t229_f = fma(t368, t704, fma(t446, t705, fma(t513, t706, t228_f)));
+    let t230_f = fma(
+        t686 * t707,
+        t757,
+        fma(t685 * t708, t758, fma(t684 * t709, t759, t229_f)),
+    );
+    let t231_f = fma(t629, t707, fma(t606, t708, fma(t602, t709, -s2_2)));
+    let t232_f = fma(t655, t704, fma(t647, t705, fma(t638, t706, t231_f)));
+    let t233_f = fma(
+        t686 * t707,
+        t767,
+        fma(t685 * t708, t768, fma(t684 * t709, t769, t232_f)),
+    );
+    let t234_f = fma(t630, t707, fma(t609, t708, fma(t573, t709, -s2_3)));
+    let t235_f = fma(t656, t704, fma(t648, t705, fma(t639, t706, t234_f)));
+    let t236_f = fma(
+        t686 * t707,
+        t777,
+        fma(t685 * t708, t778, fma(t684 * t709, t779, t235_f)),
+    );
+    let t237_f = fma(t631, t707, fma(t614, t708, fma(t510, t709, -s2_4)));
+    let t238_f = fma(t657, t704, fma(t649, t705, fma(t640, t706, t237_f)));
+    let t239_f = fma(
+        t686 * t707,
+        t787,
+        fma(t685 * t708, t788, fma(t684 * t709, t789, t238_f)),
+    );
+    let t240_f = fma(t632, t707, fma(t619, t708, fma(t442, t709, -s2_5)));
+    let t241_f = fma(t658, t704, fma(dq6 * t61, t705, fma(t641, t706, t240_f)));
+    let t242_f = fma(
+        t686 * t707,
+        t797,
+        fma(t685 * t708, t798, fma(t684 * t709, t799, t241_f)),
+    );
+    let t243_f = fma(t633, t707, fma(t624, t708, fma(t362, t709, -s2_6)));
+    let t244_f = fma(t684 * t709, t809, fma(t650, t705, fma(t642, t706, t243_f)));
+    let t245_f = fma(
+        t687 * t706,
+        t806,
+        fma(t686 * t707, t807, fma(t685 * t708, t808, t244_f)),
+    );
+    let t246_f = fma(
+        t686 * t717,
+        t717,
+        fma(t685 * t718, t718, fma(t684 * t719, t719, -p.q_weight[2])),
+    );
+    let t247_f = fma(
+        t687 * t716,
+        t726,
+        fma(t686 * t717, t727, fma(t685 * t718, t728, t684 * t719 * t729)),
+    );
+    let t248_f = fma(
+        t687 * t716,
+        t736,
+        fma(t686 * t717, t737, fma(t685 * t718, t738, t684 * t719 * t739)),
+    );
+    let t249_f = fma(
+        t687 * t716,
+        t746,
+        fma(t686 * t717, t747, fma(t685 * t718, t748, t684 * t719 * t749)),
+    );
+    let t250_f = fma(t574, t717, fma(t603, t718, fma(t605, t719, -s1_3)));
+    let t251_f = fma(t368, t714, fma(t446, t715, fma(t513, t716, t250_f)));
+    let t252_f = fma(
+        t686 * t717,
+        t757,
+        fma(t685 * t718, t758, fma(t684 * t719, t759, t251_f)),
+    );
+    let t253_f = fma(t629, t717, fma(t606, t718, fma(t602, t719, -s2_3)));
+    let t254_f = fma(t655, t714, fma(t647, t715, fma(t638, t716, t253_f)));
+    let t255_f = fma(
+        t686 * t717,
+        t767,
+        fma(t685 * t718, t768, fma(t684 * t719, t769, t254_f)),
+    );
+    let t256_f = fma(t630, t717, fma(t609, t718, fma(t573, t719, -s3_3)));
+    let t257_f = fma(t656, t714, fma(t648, t715, fma(t639, t716, t256_f)));
+    let t258_f = fma(
+        t686 * t717,
+        t777,
+        fma(t685 * t718, t778, fma(t684 * t719, t779, t257_f)),
+    );
+    let t259_f = fma(t631, t717, fma(t614, t718, fma(t510, t719, -s3_4)));
+    let t260_f = fma(t657, t714, fma(t649, t715, fma(t640, t716, t259_f)));
+    let t261_f = fma(
+        t686 * t717,
+        t787,
+        fma(t685 * t718, t788, fma(t684 * t719, t789, t260_f)),
+    );
+    let t262_f = fma(t632, t717, fma(t619, t718, fma(t442, t719, -s3_5)));
+    let t263_f = fma(t658, t714, fma(dq6 * t61, t715, fma(t641, t716, t262_f)));
+    let t264_f = fma(
+        t686 * t717,
+        t797,
+        fma(t685 * t718, t798, fma(t684 * t719, t799, t263_f)),
+    );
+    let t265_f = fma(t633, t717, fma(t624, t718, fma(t362, t719, -s3_6)));
+    let t266_f = fma(t684 * t719, t809, fma(t650, t715, fma(t642, t716, t265_f)));
+    let t267_f = fma(
+        t687 * t716,
+        t806,
+        fma(t686 * t717, t807, fma(t685 * t718, t808, t266_f)),
+    );
+    let t268_f = fma(
+        t686 * t727,
+        t727,
+        fma(t685 * t728, t728, fma(t684 * t729, t729, -p.q_weight[3])),
+    );
+    let t269_f = fma(
+        t687 * t726,
+        t736,
+        fma(t686 * t727, t737, fma(t685 * t728, t738, t684 * t729 * t739)),
+    );
+    let t270_f = fma(
+        t687 * t726,
+        t746,
+        fma(t686 * t727, t747, fma(t685 * t728, t748, t684 * t729 * t749)),
+    );
+    let t271_f = fma(t574, t727, fma(t603, t728, fma(t605, t729, -s1_4)));
+    let t272_f = fma(t368, t724, fma(t446, t725, fma(t513, t726, t271_f)));
+    let t273_f = fma(
+        t686 * t727,
+        t757,
+        fma(t685 * t728, t758, fma(t684 * t729, t759, t272_f)),
+    );
+    let t274_f = fma(t629, t727, fma(t606, t728, fma(t602, t729, -s2_4)));
+    let t275_f = fma(t655, t724, fma(t647, t725, fma(t638, t726, t274_f)));
+    let t276_f = fma(
+        t686 * t727,
+        t767,
+        fma(t685 * t728, t768, fma(t684 * t729, t769, t275_f)),
+    );
+    let t277_f = fma(t630, t727, fma(t609, t728, fma(t573, t729, -s3_4)));
+    let t278_f = fma(t656, t724, fma(t648, t725, fma(t639, t726, t277_f)));
+    let t279_f = fma(
+        t686 * t727,
+        t777,
+        fma(t685 * t728, t778, fma(t684 * t729, t779, t278_f)),
+    );
+    let t280_f = fma(t631, t727, fma(t614, t728, fma(t510, t729, -s4_4)));
+    let t281_f = fma(t657, t724, fma(t649, t725, fma(t640, t726, t280_f)));
+    let t282_f = fma(
+        t686 * t727,
+        t787,
+        fma(t685 * t728, t788, fma(t684 * t729, t789, t281_f)),
+    );
+    let t283_f = fma(t632, t727, fma(t619, t728, fma(t442, t729, -s4_5)));
+    let t284_f = fma(t658, t724, fma(dq6 * t61, t725, fma(t641, t726, t283_f)));
+    let t285_f = fma(
+        t686 * t727,
+        t797,
+        fma(t685 * t728, t798, fma(t684 * t729, t799, t284_f)),
+    );
+    let t286_f = fma(t633, t727, fma(t624, t728, fma(t362, t729, -s4_6)));
+    let t287_f = fma(t684 * t729, t809, fma(t650, t725, fma(t642, t726, t286_f)));
+    let t288_f = fma(
+        t687 * t726,
+        t806,
+        fma(t686 * t727, t807, fma(t685 * t728, t808, t287_f)),
+    );
+    let t289_f = fma(
+        t686 * t737,
+        t737,
+        fma(t685 * t738, t738, fma(t684 * t739, t739, -p.q_weight[4])),
+    );
+    let t290_f = fma(
+        t687 * t736,
+        t746,
+        fma(t686 * t737, t747, fma(t685 * t738, t748, t684 * t739 * t749)),
+    );
+    let t291_f = fma(t574, t737, fma(t603, t738, fma(t605, t739, -s1_5)));
+    let t292_f = fma(t368, t734, fma(t446, t735, fma(t513, t736, t291_f)));
+    let t293_f = fma(
+        t686 * t737,
+        t757,
+        fma(t685 * t738, t758, fma(t684 * t739, t759, t292_f)),
+    );
+    let t294_f = fma(t629, t737, fma(t606, t738, fma(t602, t739, -s2_5)));
+    let t295_f = fma(t655, t734, fma(t647, t735, fma(t638, t736, t294_f)));
+    let t296_f = fma(
+        t686 * t737,
+        t767,
+        fma(t685 * t738, t768, fma(t684 * t739, t769, t295_f)),
+    );
+    let t297_f = fma(t630, t737, fma(t609, t738, fma(t573, t739, -s3_5)));
+    let t298_f = fma(t656, t734, fma(t648, t735, fma(t639, t736, t297_f)));
+    let t299_f = fma(
+        t686 * t737,
+        t777,
+        fma(t685 * t738, t778, fma(t684 * t739, t779, t298_f)),
+    );
+    let t300_f = fma(t631, t737, fma(t614, t738, fma(t510, t739, -s4_5)));
+    let t301_f = fma(t657, t734, fma(t649, t735, fma(t640, t736, t300_f)));
+    let t302_f = fma(
+        t686 * t737,
+        t787,
+        fma(t685 * t738, t788, fma(t684 * t739, t789, t301_f)),
+    );
+    let t303_f = fma(t632, t737, fma(t619, t738, fma(t442, t739, -s5_5)));
+    let t304_f = fma(t658, t734, fma(dq6 * t61, t735, fma(t641, t736, t303_f)));
+    let t305_f = fma(
+        t686 * t737,
+        t797,
+        fma(t685 * t738, t798, fma(t684 * t739, t799, t304_f)),
+    );
+    let t306_f = fma(t633, t737, fma(t624, t738, fma(t362, t739, -s5_6)));
+    let t307_f = fma(t684 * t739, t809, fma(t650, t735, fma(t642, t736, t306_f)));
+    let t308_f = fma(
+        t687 * t736,
+        t806,
+        fma(t686 * t737, t807, fma(t685 * t738, t808, t307_f)),
+    );
+    let t309_f = fma(
+        t686 * t747,
+        t747,
+        fma(t685 * t748, t748, fma(t684 * t749, t749, -p.q_weight[5])),
+    );
+    let t310_f = fma(t574, t747, fma(t603, t748, fma(t605, t749, -s1_6)));
+    let t311_f = fma(t368, t744, fma(t446, t745, fma(t513, t746, t310_f)));
+    let t312_f = fma(
+        t686 * t747,
+        t757,
+        fma(t685 * t748, t758, fma(t684 * t749, t759, t311_f)),
+    );
+    let t313_f = fma(t629, t747, fma(t606, t748, fma(t602, t749, -s2_6)));
+    let t314_f = fma(t655, t744, fma(t647, t745, fma(t638, t746, t313_f)));
+    let t315_f = fma(
+        t686 * t747,
+        t767,
+        fma(t685 * t748, t768, fma(t684 * t749, t769, t314_f)),
+    );
+    let t316_f = fma(t630, t747, fma(t609, t748, fma(t573, t749, -s3_6)));
+    let t317_f = fma(t656, t744, fma(t648, t745, fma(t639, t746, t316_f)));
+    let t318_f = fma(
+        t686 * t747,
+        t777,
+        fma(t685 * t748, t778, fma(t684 * t749, t779, t317_f)),
+    );
+    let t319_f = fma(t631, t747, fma(t614, t748, fma(t510, t749, -s4_6)));
+    let t320_f = fma(t657, t744, fma(t649, t745, fma(t640, t746, t319_f)));
+    let t321_f = fma(
+        t686 * t747,
+        t787,
+        fma(t685 * t748, t788, fma(t684 * t749, t789, t320_f)),
+    );
+    let t322_f = fma(t632, t747, fma(t619, t748, fma(t442, t749, -s5_6)));
+    let t323_f = fma(t658, t744, fma(dq6 * t61, t745, fma(t641, t746, t322_f)));
+    let t324_f = fma(
+        t686 * t747,
+        t797,
+        fma(t685 * t748, t798, fma(t684 * t749, t799, t323_f)),
+    );
+    let t325_f = fma(t633, t747, fma(t624, t748, fma(t362, t749, -s6_6)));
+    let t326_f = fma(t684 * t749, t809, fma(t650, t745, fma(t642, t746, t325_f)));
+    let t327_f = fma(
+        t687 * t746,
+        t806,
+        fma(t686 * t747, t807, fma(t685 * t748, t808, t326_f)),
+    );
+    let t328_f = fma(
+        2.0 * t574,
+        t757,
+        fma(2.0 * t603, t758, fma(-2.0, s1_7, 2.0 * t605 * t759) - p.q_weight[6]),
+    );
+    let t329_f = fma(
+        2.0 * t368,
+        t754,
+        fma(2.0 * t446, t755, fma(2.0 * t513, t756, t328_f)),
+    );
+    let t330_f = fma(
+        t686 * t757,
+        t757,
+        fma(t685 * t758, t758, fma(t684 * t759, t759, t329_f)),
+    );
+    let t331_f = fma(t629, t757, fma(t606, t758, fma(t602, t759, -s1_8) - s2_7));
+    let t332_f = fma(t655, t754, fma(t647, t755, fma(t638, t756, t331_f)));
+    let t333_f = fma(t574, t767, fma(t603, t768, fma(t605, t769, t332_f)));
+    let t334_f = fma(t368, t764, fma(t446, t765, fma(t513, t766, t333_f)));
+    let t335_f = fma(
+        t686 * t757,
+        t767,
+        fma(t685 * t758, t768, fma(t684 * t759, t769, t334_f)),
+    );
+    let t336_f = fma(t630, t757, fma(t609, t758, fma(t573, t759, -s1_9) - s3_7));
+    let t337_f = fma(t656, t754, fma(t648, t755, fma(t639, t756, t336_f)));
+    let t338_f = fma(t574, t777, fma(t603, t778, fma(t605, t779, t337_f)));
+    let t339_f = fma(t368, t774, fma(t446, t775, fma(t513, t776, t338_f)));
+    let t340_f = fma(
+        t686 * t757,
+        t777,
+        fma(t685 * t758, t778, fma(t684 * t759, t779, t339_f)),
+    );
+    let t341_f = fma(t631, t757, fma(t614, t758, fma(t510, t759, -s1_10) - s4_7));
+    let t342_f = fma(t657, t754, fma(t649, t755, fma(t640, t756, t341_f)));
+    let t343_f = fma(t574, t787, fma(t603, t788, fma(t605, t789, t342_f)));
+    let t344_f = fma(t368, t784, fma(t446, t785, fma(t513, t786, t343_f)));
+    let t345_f = fma(
+        t686 * t757,
+        t787,
+        fma(t685 * t758, t788, fma(t684 * t759, t789, t344_f)),
+    );
+    let t346_f = fma(t632, t757, fma(t619, t758, fma(t442, t759, -s1_11) - s5_7));
+    let t347_f = fma(t658, t754, fma(dq6 * t61, t755, fma(t641, t756, t346_f)));
+    let t348_f = fma(t574, t797, fma(t603, t798, fma(t605, t799, t347_f)));
+    let t349_f = fma(t368, t794, fma(t446, t795, fma(t513, t796, t348_f)));
+    let t350_f = fma(
+        t686 * t757,
+        t797,
+        fma(t685 * t758, t798, fma(t684 * t759, t799, t349_f)),
+    );
+    let t351_f = fma(t633, t757, fma(t624, t758, fma(t362, t759, -s1_12) - s6_7));
+    let t352_f = fma(t605, t809, fma(t650, t755, fma(t642, t756, t351_f)));
+    let t353_f = fma(t513, t806, fma(t574, t807, fma(t603, t808, t352_f)));
+    let t354_f = fma(t684 * t759, t809, fma(t368, t804, fma(t446, t805, t353_f)));
+    let t355_f = fma(
+        t687 * t756,
+        t806,
+        fma(t686 * t757, t807, fma(t685 * t758, t808, t354_f)),
+    );
+    let t356_f = fma(
+        2.0 * t629,
+        t767,
+        fma(2.0 * t606, t768, fma(-2.0, s2_8, 2.0 * t602 * t769) - p.q_weight[7]),
+    );
+    let t357_f = fma(
+        2.0 * t655,
+        t764,
+        fma(2.0 * t647, t765, fma(2.0 * t638, t766, t356_f)),
+    );
+    let t358_f = fma(
+        t686 * t767,
+        t767,
+        fma(t685 * t768, t768, fma(t684 * t769, t769, t357_f)),
+    );
+    let t359_f = fma(t630, t767, fma(t609, t768, fma(t573, t769, -s2_9) - s3_8));
+    let t360_f = fma(t656, t764, fma(t648, t765, fma(t639, t766, t359_f)));
+    let t361_f = fma(t629, t777, fma(t606, t778, fma(t602, t779, t360_f)));
+    let t362_f = fma(t655, t774, fma(t647, t775, fma(t638, t776, t361_f)));
+    let t363_f = fma(
+        t686 * t767,
+        t777,
+        fma(t685 * t768, t778, fma(t684 * t769, t779, t362_f)),
+    );
+    let t364_f = fma(t631, t767, fma(t614, t768, fma(t510, t769, -s2_10) - s4_8));
+    let t365_f = fma(t657, t764, fma(t649, t765, fma(t640, t766, t364_f)));
+    let t366_f = fma(t629, t787, fma(t606, t788, fma(t602, t789, t365_f)));
+    let t367_f = fma(t655, t784, fma(t647, t785, fma(t638, t786, t366_f)));
+    let t368_f = fma(
+        t686 * t767,
+        t787,
+        fma(t685 * t768, t788, fma(t684 * t769, t789, t367_f)),
+    );
+    let t369_f = fma(t632, t767, fma(t619, t768, fma(t442, t769, -s2_11) - s5_8));
+    let t370_f = fma(t658, t764, fma(dq6 * t61, t765, fma(t641, t766, t369_f)));
+    let t371_f = fma(t629, t797, fma(t606, t798, fma(t602, t799, t370_f)));
+    let t372_f = fma(t655, t794, fma(t647, t795, fma(t638, t796, t371_f)));
+    let t373_f = fma(
+        t686 * t767,
+        t797,
+        fma(t685 * t768, t798, fma(t684 * t769, t799, t372_f)),
+    );
+    let t374_f = fma(t633, t767, fma(t624, t768, fma(t362, t769, -s2_12) - s6_8));
+    let t375_f = fma(t602, t809, fma(t650, t765, fma(t642, t766, t374_f)));
+    let t376_f = fma(t638, t806, fma(t629, t807, fma(t606, t808, t375_f)));
+    let t377_f = fma(t684 * t769, t809, fma(t655, t804, fma(t647, t805, t376_f)));
+    let t378_f = fma(
+        t687 * t766,
+        t806,
+        fma(t686 * t767, t807, fma(t685 * t768, t808, t377_f)),
+    );
+    let t379_f = fma(
+        2.0 * t630,
+        t777,
+        fma(2.0 * t609, t778, fma(-2.0, s3_9, 2.0 * t573 * t779) - p.q_weight[8]),
+    );
+    let t380_f = fma(
+        2.0 * t656,
+        t774,
+        fma(2.0 * t648, t775, fma(2.0 * t639, t776, t379_f)),
+    );
+    let t381_f = fma(
+        t686 * t777,
+        t777,
+        fma(t685 * t778, t778, fma(t684 * t779, t779, t380_f)),
+    );
+    let t382_f = fma(t631, t777, fma(t614, t778, fma(t510, t779, -s3_10) - s4_9));
+    let t383_f = fma(t657, t774, fma(t649, t775, fma(t640, t776, t382_f)));
+    let t384_f = fma(t630, t787, fma(t609, t788, fma(t573, t789, t383_f)));
+    let t385_f = fma(t656, t784, fma(t648, t785, fma(t639, t786, t384_f)));
+    let t386_f = fma(
+        t686 * t777,
+        t787,
+        fma(t685 * t778, t788, fma(t684 * t779, t789, t385_f)),
+    );
+    let t387_f = fma(t632, t777, fma(t619, t778, fma(t442, t779, -s3_11) - s5_9));
+    let t388_f = fma(t658, t774, fma(dq6 * t61, t775, fma(t641, t776, t387_f)));
+    let t389_f = fma(t630, t797, fma(t609, t798, fma(t573, t799, t388_f)));
+    let t390_f = fma(t656, t794, fma(t648, t795, fma(t639, t796, t389_f)));
+    let t391_f = fma(
+        t686 * t777,
+        t797,
+        fma(t685 * t778, t798, fma(t684 * t779, t799, t390_f)),
+    );
+    let t392_f = fma(t633, t777, fma(t624, t778, fma(t362, t779, -s3_12) - s6_9));
+    let t393_f = fma(t573, t809, fma(t650, t775, fma(t642, t776, t392_f)));
+    let t394_f = fma(t639, t806, fma(t630, t807, fma(t609, t808, t393_f)));
+    let t395_f = fma(t684 * t779, t809, fma(t656, t804, fma(t648, t805, t394_f)));
+    let t396_f = fma(
+        t687 * t776,
+        t806,
+        fma(t686 * t777, t807, fma(t685 * t778, t808, t395_f)),
+    );
+    let t397_f = fma(
+        2.0 * t631,
+        t787,
+        fma(2.0 * t614, t788, fma(-2.0, s4_10, 2.0 * t510 * t789) - p.q_weight[9]),
+    );
+    let t398_f = fma(
+        2.0 * t657,
+        t784,
+        fma(2.0 * t649, t785, fma(2.0 * t640, t786, t397_f)),
+    );
+    let t399_f = fma(
+        t686 * t787,
+        t787,
+        fma(t685 * t788, t788, fma(t684 * t789, t789, t398_f)),
+    );
+    let t400_f = fma(t632, t787, fma(t619, t788, fma(t442, t789, -s4_11) - s5_10));
+    let t401_f = fma(t658, t784, fma(dq6 * t61, t785, fma(t641, t786, t400_f)));
+    let t402_f = fma(t631, t797, fma(t614, t798, fma(t510, t799, t401_f)));
+    let t403_f = fma(t657, t794, fma(t649, t795, fma(t640, t796, t402_f)));
+    let t404_f = fma(
+        t686 * t787,
+        t797,
+        fma(t685 * t788, t798, fma(t684 * t789, t799, t403_f)),
+    );
+    let t405_f = fma(t633, t787, fma(t624, t788, fma(t362, t789, -s4_12) - s6_10));
+    let t406_f = fma(t510, t809, fma(t650, t785, fma(t642, t786, t405_f)));
+    let t407_f = fma(t640, t806, fma(t631, t807, fma(t614, t808, t406_f)));
+    let t408_f = fma(t684 * t789, t809, fma(t657, t804, fma(t649, t805, t407_f)));
+    let t409_f = fma(
+        t687 * t786,
+        t806,
+        fma(t686 * t787, t807, fma(t685 * t788, t808, t408_f)),
+    );
+    let t410_f = fma(
+        2.0 * t632,
+        t797,
+        fma(2.0 * t619, t798, fma(-2.0, s5_11, 2.0 * t442 * t799) - p.q_weight[10]),
+    );
+    let t411_f = fma(
+        2.0 * t658,
+        t794,
+        fma(2.0 * dq6 * t61, t795, fma(2.0 * t641, t796, t410_f)),
+    );
+    let t412_f = fma(
+        t686 * t797,
+        t797,
+        fma(t685 * t798, t798, fma(t684 * t799, t799, t411_f)),
+    );
+    let t413_f = fma(t633, t797, fma(t624, t798, fma(t362, t799, -s5_12) - s6_11));
+    let t414_f = fma(t442, t809, fma(t650, t795, fma(t642, t796, t413_f)));
+    let t415_f = fma(t641, t806, fma(t632, t807, fma(t619, t808, t414_f)));
+    let t416_f = fma(t684 * t799, t809, fma(t658, t804, fma(dq6 * t61, t805, t415_f)));
+    let t417_f = fma(
+        t687 * t796,
+        t806,
+        fma(t686 * t797, t807, fma(t685 * t798, t808, t416_f)),
+    );
+    let t418_f = fma(
+        2.0 * t633,
+        t807,
+        fma(2.0 * t624, t808, fma(-2.0, s6_12, 2.0 * t362 * t809) - p.q_weight[11]),
+    );
+    let t419_f = fma(
+        t684 * t809,
+        t809,
+        fma(2.0 * t650, t805, fma(2.0 * t642, t806, t418_f)),
+    );
+    let t420_f = fma(
+        t687 * t806,
+        t806,
+        fma(t686 * t807, t807, fma(t685 * t808, t808, t419_f)),
+    );
     [
-        t684 * t699 * t699 - p.q_weight[0] + t685 * t698 * t698 + t686 * t697 * t697
-            + t687 * t696 * t696 + t688 * t695 * t695 + t689 * t694 * t694,
-        t684 * t699 * t709 + t685 * t698 * t708 + t686 * t697 * t707 + t687 * t696 * t706
-            + t688 * t695 * t705 + t689 * t694 * t704,
-        t684 * t699 * t719 + t685 * t698 * t718 + t686 * t697 * t717 + t687 * t696 * t716
-            + t688 * t695 * t715 + t689 * t694 * t714,
-        t684 * t699 * t729 + t685 * t698 * t728 + t686 * t697 * t727 + t687 * t696 * t726
-            + t688 * t695 * t725 + t689 * t694 * t724,
-        t684 * t699 * t739 + t685 * t698 * t738 + t686 * t697 * t737 + t687 * t696 * t736
-            + t688 * t695 * t735 + t689 * t694 * t734,
-        t684 * t699 * t749 + t685 * t698 * t748 + t686 * t697 * t747 + t687 * t696 * t746
-            + t688 * t695 * t745 + t689 * t694 * t744,
-        t605 * t699 - s1_1 + t603 * t698 + t574 * t697 + t513 * t696 + t446 * t695
-            + t368 * t694 + t684 * t699 * t759 + t685 * t698 * t758 + t686 * t697 * t757
-            + t687 * t696 * t756 + t688 * t695 * t755 + t689 * t694 * t754,
-        t602 * t699 - s1_2 + t606 * t698 + t629 * t697 + t638 * t696 + t647 * t695
-            + t655 * t694 + t684 * t699 * t769 + t685 * t698 * t768 + t686 * t697 * t767
-            + t687 * t696 * t766 + t688 * t695 * t765 + t689 * t694 * t764,
-        t573 * t699 - s1_3 + t609 * t698 + t630 * t697 + t639 * t696 + t648 * t695
-            + t656 * t694 + t684 * t699 * t779 + t685 * t698 * t778 + t686 * t697 * t777
-            + t687 * t696 * t776 + t688 * t695 * t775 + t689 * t694 * t774,
-        t510 * t699 - s1_4 + t614 * t698 + t631 * t697 + t640 * t696 + t649 * t695
-            + t657 * t694 + t684 * t699 * t789 + t685 * t698 * t788 + t686 * t697 * t787
-            + t687 * t696 * t786 + t688 * t695 * t785 + t689 * t694 * t784,
-        t442 * t699 - s1_5 + t619 * t698 + t632 * t697 + t641 * t696 + dq6 * t61 * t695
-            + t658 * t694 + t684 * t699 * t799 + t685 * t698 * t798 + t686 * t697 * t797
-            + t687 * t696 * t796 + t688 * t695 * t795 + t689 * t694 * t794,
-        t362 * t699 - s1_6 + t624 * t698 + t633 * t697 + t642 * t696 + t650 * t695
-            + t684 * t699 * t809 + t685 * t698 * t808 + t686 * t697 * t807
-            + t687 * t696 * t806 + t688 * t695 * t805 + t689 * t694 * t804,
-        t684 * t709 * t709 - p.q_weight[1] + t685 * t708 * t708 + t686 * t707 * t707
-            + t687 * t706 * t706 + t688 * t705 * t705 + t689 * t704 * t704,
-        t684 * t709 * t719 + t685 * t708 * t718 + t686 * t707 * t717 + t687 * t706 * t716
-            + t688 * t705 * t715 + t689 * t704 * t714,
-        t684 * t709 * t729 + t685 * t708 * t728 + t686 * t707 * t727 + t687 * t706 * t726
-            + t688 * t705 * t725 + t689 * t704 * t724,
-        t684 * t709 * t739 + t685 * t708 * t738 + t686 * t707 * t737 + t687 * t706 * t736
-            + t688 * t705 * t735 + t689 * t704 * t734,
-        t684 * t709 * t749 + t685 * t708 * t748 + t686 * t707 * t747 + t687 * t706 * t746
-            + t688 * t705 * t745 + t689 * t704 * t744,
-        t605 * t709 - s1_2 + t603 * t708 + t574 * t707 + t513 * t706 + t446 * t705
-            + t368 * t704 + t684 * t709 * t759 + t685 * t708 * t758 + t686 * t707 * t757
-            + t687 * t706 * t756 + t688 * t705 * t755 + t689 * t704 * t754,
-        t602 * t709 - s2_2 + t606 * t708 + t629 * t707 + t638 * t706 + t647 * t705
-            + t655 * t704 + t684 * t709 * t769 + t685 * t708 * t768 + t686 * t707 * t767
-            + t687 * t706 * t766 + t688 * t705 * t765 + t689 * t704 * t764,
-        t573 * t709 - s2_3 + t609 * t708 + t630 * t707 + t639 * t706 + t648 * t705
-            + t656 * t704 + t684 * t709 * t779 + t685 * t708 * t778 + t686 * t707 * t777
-            + t687 * t706 * t776 + t688 * t705 * t775 + t689 * t704 * t774,
-        t510 * t709 - s2_4 + t614 * t708 + t631 * t707 + t640 * t706 + t649 * t705
-            + t657 * t704 + t684 * t709 * t789 + t685 * t708 * t788 + t686 * t707 * t787
-            + t687 * t706 * t786 + t688 * t705 * t785 + t689 * t704 * t784,
-        t442 * t709 - s2_5 + t619 * t708 + t632 * t707 + t641 * t706 + dq6 * t61 * t705
-            + t658 * t704 + t684 * t709 * t799 + t685 * t708 * t798 + t686 * t707 * t797
-            + t687 * t706 * t796 + t688 * t705 * t795 + t689 * t704 * t794,
-        t362 * t709 - s2_6 + t624 * t708 + t633 * t707 + t642 * t706 + t650 * t705
-            + t684 * t709 * t809 + t685 * t708 * t808 + t686 * t707 * t807
-            + t687 * t706 * t806 + t688 * t705 * t805 + t689 * t704 * t804,
-        t684 * t719 * t719 - p.q_weight[2] + t685 * t718 * t718 + t686 * t717 * t717
-            + t687 * t716 * t716 + t688 * t715 * t715 + t689 * t714 * t714,
-        t684 * t719 * t729 + t685 * t718 * t728 + t686 * t717 * t727 + t687 * t716 * t726
-            + t688 * t715 * t725 + t689 * t714 * t724,
-        t684 * t719 * t739 + t685 * t718 * t738 + t686 * t717 * t737 + t687 * t716 * t736
-            + t688 * t715 * t735 + t689 * t714 * t734,
-        t684 * t719 * t749 + t685 * t718 * t748 + t686 * t717 * t747 + t687 * t716 * t746
-            + t688 * t715 * t745 + t689 * t714 * t744,
-        t605 * t719 - s1_3 + t603 * t718 + t574 * t717 + t513 * t716 + t446 * t715
-            + t368 * t714 + t684 * t719 * t759 + t685 * t718 * t758 + t686 * t717 * t757
-            + t687 * t716 * t756 + t688 * t715 * t755 + t689 * t714 * t754,
-        t602 * t719 - s2_3 + t606 * t718 + t629 * t717 + t638 * t716 + t647 * t715
-            + t655 * t714 + t684 * t719 * t769 + t685 * t718 * t768 + t686 * t717 * t767
-            + t687 * t716 * t766 + t688 * t715 * t765 + t689 * t714 * t764,
-        t573 * t719 - s3_3 + t609 * t718 + t630 * t717 + t639 * t716 + t648 * t715
-            + t656 * t714 + t684 * t719 * t779 + t685 * t718 * t778 + t686 * t717 * t777
-            + t687 * t716 * t776 + t688 * t715 * t775 + t689 * t714 * t774,
-        t510 * t719 - s3_4 + t614 * t718 + t631 * t717 + t640 * t716 + t649 * t715
-            + t657 * t714 + t684 * t719 * t789 + t685 * t718 * t788 + t686 * t717 * t787
-            + t687 * t716 * t786 + t688 * t715 * t785 + t689 * t714 * t784,
-        t442 * t719 - s3_5 + t619 * t718 + t632 * t717 + t641 * t716 + dq6 * t61 * t715
-            + t658 * t714 + t684 * t719 * t799 + t685 * t718 * t798 + t686 * t717 * t797
-            + t687 * t716 * t796 + t688 * t715 * t795 + t689 * t714 * t794,
-        t362 * t719 - s3_6 + t624 * t718 + t633 * t717 + t642 * t716 + t650 * t715
-            + t684 * t719 * t809 + t685 * t718 * t808 + t686 * t717 * t807
-            + t687 * t716 * t806 + t688 * t715 * t805 + t689 * t714 * t804,
-        t684 * t729 * t729 - p.q_weight[3] + t685 * t728 * t728 + t686 * t727 * t727
-            + t687 * t726 * t726 + t688 * t725 * t725 + t689 * t724 * t724,
-        t684 * t729 * t739 + t685 * t728 * t738 + t686 * t727 * t737 + t687 * t726 * t736
-            + t688 * t725 * t735 + t689 * t724 * t734,
-        t684 * t729 * t749 + t685 * t728 * t748 + t686 * t727 * t747 + t687 * t726 * t746
-            + t688 * t725 * t745 + t689 * t724 * t744,
-        t605 * t729 - s1_4 + t603 * t728 + t574 * t727 + t513 * t726 + t446 * t725
-            + t368 * t724 + t684 * t729 * t759 + t685 * t728 * t758 + t686 * t727 * t757
-            + t687 * t726 * t756 + t688 * t725 * t755 + t689 * t724 * t754,
-        t602 * t729 - s2_4 + t606 * t728 + t629 * t727 + t638 * t726 + t647 * t725
-            + t655 * t724 + t684 * t729 * t769 + t685 * t728 * t768 + t686 * t727 * t767
-            + t687 * t726 * t766 + t688 * t725 * t765 + t689 * t724 * t764,
-        t573 * t729 - s3_4 + t609 * t728 + t630 * t727 + t639 * t726 + t648 * t725
-            + t656 * t724 + t684 * t729 * t779 + t685 * t728 * t778 + t686 * t727 * t777
-            + t687 * t726 * t776 + t688 * t725 * t775 + t689 * t724 * t774,
-        t510 * t729 - s4_4 + t614 * t728 + t631 * t727 + t640 * t726 + t649 * t725
-            + t657 * t724 + t684 * t729 * t789 + t685 * t728 * t788 + t686 * t727 * t787
-            + t687 * t726 * t786 + t688 * t725 * t785 + t689 * t724 * t784,
-        t442 * t729 - s4_5 + t619 * t728 + t632 * t727 + t641 * t726 + dq6 * t61 * t725
-            + t658 * t724 + t684 * t729 * t799 + t685 * t728 * t798 + t686 * t727 * t797
-            + t687 * t726 * t796 + t688 * t725 * t795 + t689 * t724 * t794,
-        t362 * t729 - s4_6 + t624 * t728 + t633 * t727 + t642 * t726 + t650 * t725
-            + t684 * t729 * t809 + t685 * t728 * t808 + t686 * t727 * t807
-            + t687 * t726 * t806 + t688 * t725 * t805 + t689 * t724 * t804,
-        t684 * t739 * t739 - p.q_weight[4] + t685 * t738 * t738 + t686 * t737 * t737
-            + t687 * t736 * t736 + t688 * t735 * t735 + t689 * t734 * t734,
-        t684 * t739 * t749 + t685 * t738 * t748 + t686 * t737 * t747 + t687 * t736 * t746
-            + t688 * t735 * t745 + t689 * t734 * t744,
-        t605 * t739 - s1_5 + t603 * t738 + t574 * t737 + t513 * t736 + t446 * t735
-            + t368 * t734 + t684 * t739 * t759 + t685 * t738 * t758 + t686 * t737 * t757
-            + t687 * t736 * t756 + t688 * t735 * t755 + t689 * t734 * t754,
-        t602 * t739 - s2_5 + t606 * t738 + t629 * t737 + t638 * t736 + t647 * t735
-            + t655 * t734 + t684 * t739 * t769 + t685 * t738 * t768 + t686 * t737 * t767
-            + t687 * t736 * t766 + t688 * t735 * t765 + t689 * t734 * t764,
-        t573 * t739 - s3_5 + t609 * t738 + t630 * t737 + t639 * t736 + t648 * t735
-            + t656 * t734 + t684 * t739 * t779 + t685 * t738 * t778 + t686 * t737 * t777
-            + t687 * t736 * t776 + t688 * t735 * t775 + t689 * t734 * t774,
-        t510 * t739 - s4_5 + t614 * t738 + t631 * t737 + t640 * t736 + t649 * t735
-            + t657 * t734 + t684 * t739 * t789 + t685 * t738 * t788 + t686 * t737 * t787
-            + t687 * t736 * t786 + t688 * t735 * t785 + t689 * t734 * t784,
-        t442 * t739 - s5_5 + t619 * t738 + t632 * t737 + t641 * t736 + dq6 * t61 * t735
-            + t658 * t734 + t684 * t739 * t799 + t685 * t738 * t798 + t686 * t737 * t797
-            + t687 * t736 * t796 + t688 * t735 * t795 + t689 * t734 * t794,
-        t362 * t739 - s5_6 + t624 * t738 + t633 * t737 + t642 * t736 + t650 * t735
-            + t684 * t739 * t809 + t685 * t738 * t808 + t686 * t737 * t807
-            + t687 * t736 * t806 + t688 * t735 * t805 + t689 * t734 * t804,
-        t684 * t749 * t749 - p.q_weight[5] + t685 * t748 * t748 + t686 * t747 * t747
-            + t687 * t746 * t746 + t688 * t745 * t745 + t689 * t744 * t744,
-        t605 * t749 - s1_6 + t603 * t748 + t574 * t747 + t513 * t746 + t446 * t745
-            + t368 * t744 + t684 * t749 * t759 + t685 * t748 * t758 + t686 * t747 * t757
-            + t687 * t746 * t756 + t688 * t745 * t755 + t689 * t744 * t754,
-        t602 * t749 - s2_6 + t606 * t748 + t629 * t747 + t638 * t746 + t647 * t745
-            + t655 * t744 + t684 * t749 * t769 + t685 * t748 * t768 + t686 * t747 * t767
-            + t687 * t746 * t766 + t688 * t745 * t765 + t689 * t744 * t764,
-        t573 * t749 - s3_6 + t609 * t748 + t630 * t747 + t639 * t746 + t648 * t745
-            + t656 * t744 + t684 * t749 * t779 + t685 * t748 * t778 + t686 * t747 * t777
-            + t687 * t746 * t776 + t688 * t745 * t775 + t689 * t744 * t774,
-        t510 * t749 - s4_6 + t614 * t748 + t631 * t747 + t640 * t746 + t649 * t745
-            + t657 * t744 + t684 * t749 * t789 + t685 * t748 * t788 + t686 * t747 * t787
-            + t687 * t746 * t786 + t688 * t745 * t785 + t689 * t744 * t784,
-        t442 * t749 - s5_6 + t619 * t748 + t632 * t747 + t641 * t746 + dq6 * t61 * t745
-            + t658 * t744 + t684 * t749 * t799 + t685 * t748 * t798 + t686 * t747 * t797
-            + t687 * t746 * t796 + t688 * t745 * t795 + t689 * t744 * t794,
-        t362 * t749 - s6_6 + t624 * t748 + t633 * t747 + t642 * t746 + t650 * t745
-            + t684 * t749 * t809 + t685 * t748 * t808 + t686 * t747 * t807
-            + t687 * t746 * t806 + t688 * t745 * t805 + t689 * t744 * t804,
-        2.0 * t605 * t759 - 2.0 * s1_7 - p.q_weight[6] + 2.0 * t603 * t758
-            + 2.0 * t574 * t757 + 2.0 * t513 * t756 + 2.0 * t446 * t755
-            + 2.0 * t368 * t754 + t684 * t759 * t759 + t685 * t758 * t758
-            + t686 * t757 * t757 + t687 * t756 * t756 + t688 * t755 * t755
-            + t689 * t754 * t754,
-        t602 * t759 - s1_8 - s2_7 + t606 * t758 + t629 * t757 + t638 * t756 + t647 * t755
-            + t655 * t754 + t605 * t769 + t603 * t768 + t574 * t767 + t513 * t766
-            + t446 * t765 + t368 * t764 + t684 * t759 * t769 + t685 * t758 * t768
-            + t686 * t757 * t767 + t687 * t756 * t766 + t688 * t755 * t765
-            + t689 * t754 * t764,
-        t573 * t759 - s1_9 - s3_7 + t609 * t758 + t630 * t757 + t639 * t756 + t648 * t755
-            + t656 * t754 + t605 * t779 + t603 * t778 + t574 * t777 + t513 * t776
-            + t446 * t775 + t368 * t774 + t684 * t759 * t779 + t685 * t758 * t778
-            + t686 * t757 * t777 + t687 * t756 * t776 + t688 * t755 * t775
-            + t689 * t754 * t774,
-        t510 * t759 - s1_10 - s4_7 + t614 * t758 + t631 * t757 + t640 * t756
-            + t649 * t755 + t657 * t754 + t605 * t789 + t603 * t788 + t574 * t787
-            + t513 * t786 + t446 * t785 + t368 * t784 + t684 * t759 * t789
-            + t685 * t758 * t788 + t686 * t757 * t787 + t687 * t756 * t786
-            + t688 * t755 * t785 + t689 * t754 * t784,
-        t442 * t759 - s1_11 - s5_7 + t619 * t758 + t632 * t757 + t641 * t756
-            + dq6 * t61 * t755 + t658 * t754 + t605 * t799 + t603 * t798 + t574 * t797
-            + t513 * t796 + t446 * t795 + t368 * t794 + t684 * t759 * t799
-            + t685 * t758 * t798 + t686 * t757 * t797 + t687 * t756 * t796
-            + t688 * t755 * t795 + t689 * t754 * t794,
-        t362 * t759 - s1_12 - s6_7 + t624 * t758 + t633 * t757 + t642 * t756
-            + t650 * t755 + t605 * t809 + t603 * t808 + t574 * t807 + t513 * t806
-            + t446 * t805 + t368 * t804 + t684 * t759 * t809 + t685 * t758 * t808
-            + t686 * t757 * t807 + t687 * t756 * t806 + t688 * t755 * t805
-            + t689 * t754 * t804,
-        2.0 * t602 * t769 - 2.0 * s2_8 - p.q_weight[7] + 2.0 * t606 * t768
-            + 2.0 * t629 * t767 + 2.0 * t638 * t766 + 2.0 * t647 * t765
-            + 2.0 * t655 * t764 + t684 * t769 * t769 + t685 * t768 * t768
-            + t686 * t767 * t767 + t687 * t766 * t766 + t688 * t765 * t765
-            + t689 * t764 * t764,
-        t573 * t769 - s2_9 - s3_8 + t609 * t768 + t630 * t767 + t639 * t766 + t648 * t765
-            + t656 * t764 + t602 * t779 + t606 * t778 + t629 * t777 + t638 * t776
-            + t647 * t775 + t655 * t774 + t684 * t769 * t779 + t685 * t768 * t778
-            + t686 * t767 * t777 + t687 * t766 * t776 + t688 * t765 * t775
-            + t689 * t764 * t774,
-        t510 * t769 - s2_10 - s4_8 + t614 * t768 + t631 * t767 + t640 * t766
-            + t649 * t765 + t657 * t764 + t602 * t789 + t606 * t788 + t629 * t787
-            + t638 * t786 + t647 * t785 + t655 * t784 + t684 * t769 * t789
-            + t685 * t768 * t788 + t686 * t767 * t787 + t687 * t766 * t786
-            + t688 * t765 * t785 + t689 * t764 * t784,
-        t442 * t769 - s2_11 - s5_8 + t619 * t768 + t632 * t767 + t641 * t766
-            + dq6 * t61 * t765 + t658 * t764 + t602 * t799 + t606 * t798 + t629 * t797
-            + t638 * t796 + t647 * t795 + t655 * t794 + t684 * t769 * t799
-            + t685 * t768 * t798 + t686 * t767 * t797 + t687 * t766 * t796
-            + t688 * t765 * t795 + t689 * t764 * t794,
-        t362 * t769 - s2_12 - s6_8 + t624 * t768 + t633 * t767 + t642 * t766
-            + t650 * t765 + t602 * t809 + t606 * t808 + t629 * t807 + t638 * t806
-            + t647 * t805 + t655 * t804 + t684 * t769 * t809 + t685 * t768 * t808
-            + t686 * t767 * t807 + t687 * t766 * t806 + t688 * t765 * t805
-            + t689 * t764 * t804,
-        2.0 * t573 * t779 - 2.0 * s3_9 - p.q_weight[8] + 2.0 * t609 * t778
-            + 2.0 * t630 * t777 + 2.0 * t639 * t776 + 2.0 * t648 * t775
-            + 2.0 * t656 * t774 + t684 * t779 * t779 + t685 * t778 * t778
-            + t686 * t777 * t777 + t687 * t776 * t776 + t688 * t775 * t775
-            + t689 * t774 * t774,
-        t510 * t779 - s3_10 - s4_9 + t614 * t778 + t631 * t777 + t640 * t776
-            + t649 * t775 + t657 * t774 + t573 * t789 + t609 * t788 + t630 * t787
-            + t639 * t786 + t648 * t785 + t656 * t784 + t684 * t779 * t789
-            + t685 * t778 * t788 + t686 * t777 * t787 + t687 * t776 * t786
-            + t688 * t775 * t785 + t689 * t774 * t784,
-        t442 * t779 - s3_11 - s5_9 + t619 * t778 + t632 * t777 + t641 * t776
-            + dq6 * t61 * t775 + t658 * t774 + t573 * t799 + t609 * t798 + t630 * t797
-            + t639 * t796 + t648 * t795 + t656 * t794 + t684 * t779 * t799
-            + t685 * t778 * t798 + t686 * t777 * t797 + t687 * t776 * t796
-            + t688 * t775 * t795 + t689 * t774 * t794,
-        t362 * t779 - s3_12 - s6_9 + t624 * t778 + t633 * t777 + t642 * t776
-            + t650 * t775 + t573 * t809 + t609 * t808 + t630 * t807 + t639 * t806
-            + t648 * t805 + t656 * t804 + t684 * t779 * t809 + t685 * t778 * t808
-            + t686 * t777 * t807 + t687 * t776 * t806 + t688 * t775 * t805
-            + t689 * t774 * t804,
-        2.0 * t510 * t789 - 2.0 * s4_10 - p.q_weight[9] + 2.0 * t614 * t788
-            + 2.0 * t631 * t787 + 2.0 * t640 * t786 + 2.0 * t649 * t785
-            + 2.0 * t657 * t784 + t684 * t789 * t789 + t685 * t788 * t788
-            + t686 * t787 * t787 + t687 * t786 * t786 + t688 * t785 * t785
-            + t689 * t784 * t784,
-        t442 * t789 - s4_11 - s5_10 + t619 * t788 + t632 * t787 + t641 * t786
-            + dq6 * t61 * t785 + t658 * t784 + t510 * t799 + t614 * t798 + t631 * t797
-            + t640 * t796 + t649 * t795 + t657 * t794 + t684 * t789 * t799
-            + t685 * t788 * t798 + t686 * t787 * t797 + t687 * t786 * t796
-            + t688 * t785 * t795 + t689 * t784 * t794,
-        t362 * t789 - s4_12 - s6_10 + t624 * t788 + t633 * t787 + t642 * t786
-            + t650 * t785 + t510 * t809 + t614 * t808 + t631 * t807 + t640 * t806
-            + t649 * t805 + t657 * t804 + t684 * t789 * t809 + t685 * t788 * t808
-            + t686 * t787 * t807 + t687 * t786 * t806 + t688 * t785 * t805
-            + t689 * t784 * t804,
-        2.0 * t442 * t799 - 2.0 * s5_11 - p.q_weight[10] + 2.0 * t619 * t798
-            + 2.0 * t632 * t797 + 2.0 * t641 * t796 + 2.0 * dq6 * t61 * t795
-            + 2.0 * t658 * t794 + t684 * t799 * t799 + t685 * t798 * t798
-            + t686 * t797 * t797 + t687 * t796 * t796 + t688 * t795 * t795
-            + t689 * t794 * t794,
-        t362 * t799 - s5_12 - s6_11 + t624 * t798 + t633 * t797 + t642 * t796
-            + t650 * t795 + t442 * t809 + t619 * t808 + t632 * t807 + t641 * t806
-            + dq6 * t61 * t805 + t658 * t804 + t684 * t799 * t809 + t685 * t798 * t808
-            + t686 * t797 * t807 + t687 * t796 * t806 + t688 * t795 * t805
-            + t689 * t794 * t804,
-        2.0 * t362 * t809 - 2.0 * s6_12 - p.q_weight[11] + 2.0 * t624 * t808
-            + 2.0 * t633 * t807 + 2.0 * t642 * t806 + 2.0 * t650 * t805
-            + t684 * t809 * t809 + t685 * t808 * t808 + t686 * t807 * t807
-            + t687 * t806 * t806 + t688 * t805 * t805 + t689 * t804 * t804,
+        fma(t689 * t694, t694, fma(t688 * t695, t695, fma(t687 * t696, t696, t199_f))),
+        fma(t689 * t694, t704, fma(t688 * t695, t705, t200_f)),
+        fma(t689 * t694, t714, fma(t688 * t695, t715, t201_f)),
+        fma(t689 * t694, t724, fma(t688 * t695, t725, t202_f)),
+        fma(t689 * t694, t734, fma(t688 * t695, t735, t203_f)),
+        fma(t689 * t694, t744, fma(t688 * t695, t745, t204_f)),
+        fma(t689 * t694, t754, fma(t688 * t695, t755, fma(t687 * t696, t756, t207_f))),
+        fma(t689 * t694, t764, fma(t688 * t695, t765, fma(t687 * t696, t766, t210_f))),
+        fma(t689 * t694, t774, fma(t688 * t695, t775, fma(t687 * t696, t776, t213_f))),
+        fma(t689 * t694, t784, fma(t688 * t695, t785, fma(t687 * t696, t786, t216_f))),
+        fma(t689 * t694, t794, fma(t688 * t695, t795, fma(t687 * t696, t796, t219_f))),
+        fma(t689 * t694, t804, fma(t688 * t695, t805, t222_f)),
+        fma(t689 * t704, t704, fma(t688 * t705, t705, fma(t687 * t706, t706, t223_f))),
+        fma(t689 * t704, t714, fma(t688 * t705, t715, t224_f)),
+        fma(t689 * t704, t724, fma(t688 * t705, t725, t225_f)),
+        fma(t689 * t704, t734, fma(t688 * t705, t735, t226_f)),
+        fma(t689 * t704, t744, fma(t688 * t705, t745, t227_f)),
+        fma(t689 * t704, t754, fma(t688 * t705, t755, fma(t687 * t706, t756, t230_f))),
+        fma(t689 * t704, t764, fma(t688 * t705, t765, fma(t687 * t706, t766, t233_f))),
+        fma(t689 * t704, t774, fma(t688 * t705, t775, fma(t687 * t706, t776, t236_f))),
+        fma(t689 * t704, t784, fma(t688 * t705, t785, fma(t687 * t706, t786, t239_f))),
+        fma(t689 * t704, t794, fma(t688 * t705, t795, fma(t687 * t706, t796, t242_f))),
+        fma(t689 * t704, t804, fma(t688 * t705, t805, t245_f)),
+        fma(t689 * t714, t714, fma(t688 * t715, t715, fma(t687 * t716, t716, t246_f))),
+        fma(t689 * t714, t724, fma(t688 * t715, t725, t247_f)),
+        fma(t689 * t714, t734, fma(t688 * t715, t735, t248_f)),
+        fma(t689 * t714, t744, fma(t688 * t715, t745, t249_f)),
+        fma(t689 * t714, t754, fma(t688 * t715, t755, fma(t687 * t716, t756, t252_f))),
+        fma(t689 * t714, t764, fma(t688 * t715, t765, fma(t687 * t716, t766, t255_f))),
+        fma(t689 * t714, t774, fma(t688 * t715, t775, fma(t687 * t716, t776, t258_f))),
+        fma(t689 * t714, t784, fma(t688 * t715, t785, fma(t687 * t716, t786, t261_f))),
+        fma(t689 * t714, t794, fma(t688 * t715, t795, fma(t687 * t716, t796, t264_f))),
+        fma(t689 * t714, t804, fma(t688 * t715, t805, t267_f)),
+        fma(t689 * t724, t724, fma(t688 * t725, t725, fma(t687 * t726, t726, t268_f))),
+        fma(t689 * t724, t734, fma(t688 * t725, t735, t269_f)),
+        fma(t689 * t724, t744, fma(t688 * t725, t745, t270_f)),
+        fma(t689 * t724, t754, fma(t688 * t725, t755, fma(t687 * t726, t756, t273_f))),
+        fma(t689 * t724, t764, fma(t688 * t725, t765, fma(t687 * t726, t766, t276_f))),
+        fma(t689 * t724, t774, fma(t688 * t725, t775, fma(t687 * t726, t776, t279_f))),
+        fma(t689 * t724, t784, fma(t688 * t725, t785, fma(t687 * t726, t786, t282_f))),
+        fma(t689 * t724, t794, fma(t688 * t725, t795, fma(t687 * t726, t796, t285_f))),
+        fma(t689 * t724, t804, fma(t688 * t725, t805, t288_f)),
+        fma(t689 * t734, t734, fma(t688 * t735, t735, fma(t687 * t736, t736, t289_f))),
+        fma(t689 * t734, t744, fma(t688 * t735, t745, t290_f)),
+        fma(t689 * t734, t754, fma(t688 * t735, t755, fma(t687 * t736, t756, t293_f))),
+        fma(t689 * t734, t764, fma(t688 * t735, t765, fma(t687 * t736, t766, t296_f))),
+        fma(t689 * t734, t774, fma(t688 * t735, t775, fma(t687 * t736, t776, t299_f))),
+        fma(t689 * t734, t784, fma(t688 * t735, t785, fma(t687 * t736, t786, t302_f))),
+        fma(t689 * t734, t794, fma(t688 * t735, t795, fma(t687 * t736, t796, t305_f))),
+        fma(t689 * t734, t804, fma(t688 * t735, t805, t308_f)),
+        fma(t689 * t744, t744, fma(t688 * t745, t745, fma(t687 * t746, t746, t309_f))),
+        fma(t689 * t744, t754, fma(t688 * t745, t755, fma(t687 * t746, t756, t312_f))),
+        fma(t689 * t744, t764, fma(t688 * t745, t765, fma(t687 * t746, t766, t315_f))),
+        fma(t689 * t744, t774, fma(t688 * t745, t775, fma(t687 * t746, t776, t318_f))),
+        fma(t689 * t744, t784, fma(t688 * t745, t785, fma(t687 * t746, t786, t321_f))),
+        fma(t689 * t744, t794, fma(t688 * t745, t795, fma(t687 * t746, t796, t324_f))),
+        fma(t689 * t744, t804, fma(t688 * t745, t805, t327_f)),
+        fma(t689 * t754, t754, fma(t688 * t755, t755, fma(t687 * t756, t756, t330_f))),
+        fma(t689 * t754, t764, fma(t688 * t755, t765, fma(t687 * t756, t766, t335_f))),
+        fma(t689 * t754, t774, fma(t688 * t755, t775, fma(t687 * t756, t776, t340_f))),
+        fma(t689 * t754, t784, fma(t688 * t755, t785, fma(t687 * t756, t786, t345_f))),
+        fma(t689 * t754, t794, fma(t688 * t755, t795, fma(t687 * t756, t796, t350_f))),
+        fma(t689 * t754, t804, fma(t688 * t755, t805, t355_f)),
+        fma(t689 * t764, t764, fma(t688 * t765, t765, fma(t687 * t766, t766, t358_f))),
+        fma(t689 * t764, t774, fma(t688 * t765, t775, fma(t687 * t766, t776, t363_f))),
+        fma(t689 * t764, t784, fma(t688 * t765, t785, fma(t687 * t766, t786, t368_f))),
+        fma(t689 * t764, t794, fma(t688 * t765, t795, fma(t687 * t766, t796, t373_f))),
+        fma(t689 * t764, t804, fma(t688 * t765, t805, t378_f)),
+        fma(t689 * t774, t774, fma(t688 * t775, t775, fma(t687 * t776, t776, t381_f))),
+        fma(t689 * t774, t784, fma(t688 * t775, t785, fma(t687 * t776, t786, t386_f))),
+        fma(t689 * t774, t794, fma(t688 * t775, t795, fma(t687 * t776, t796, t391_f))),
+        fma(t689 * t774, t804, fma(t688 * t775, t805, t396_f)),
+        fma(t689 * t784, t784, fma(t688 * t785, t785, fma(t687 * t786, t786, t399_f))),
+        fma(t689 * t784, t794, fma(t688 * t785, t795, fma(t687 * t786, t796, t404_f))),
+        fma(t689 * t784, t804, fma(t688 * t785, t805, t409_f)),
+        fma(t689 * t794, t794, fma(t688 * t795, t795, fma(t687 * t796, t796, t412_f))),
+        fma(t689 * t794, t804, fma(t688 * t795, t805, t417_f)),
+        fma(t689 * t804, t804, fma(t688 * t805, t805, t420_f)),
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -5898,42 +7798,42 @@ pub fn control(
     let t22 = -t2;
     let t23 = t1;
     let t24 = p.o1z + p.o2z;
-    let t25 = t3 * t18 - t4 * t19;
-    let t26 = t4 * t18 + t3 * t19;
+    let t25 = fma(-t4, t19, t3 * t18);
+    let t26 = fma(t3, t19, t4 * t18);
     let t27 = p.o3x * t18;
-    let t28 = t3 * t20 - t4 * t21;
-    let t29 = t4 * t20 + t3 * t21;
+    let t28 = fma(-t4, t21, t3 * t20);
+    let t29 = fma(t3, t21, t4 * t20);
     let t30 = p.o3x * t20;
-    let t31 = t3 * t22 - t4 * t23;
-    let t32 = t4 * t22 + t3 * t23;
-    let t33 = t24 + p.o3x * t22;
-    let t34 = t5 * t25 - t6 * t26;
-    let t35 = t6 * t25 + t5 * t26;
-    let t36 = t27 + p.o4x * t25 + p.o4z * t26;
-    let t37 = t5 * t28 - t6 * t29;
-    let t38 = t6 * t28 + t5 * t29;
-    let t39 = t30 + p.o4x * t28 + p.o4z * t29;
-    let t40 = t5 * t31 - t6 * t32;
-    let t41 = t6 * t31 + t5 * t32;
-    let t42 = t33 + p.o4x * t31 + p.o4z * t32;
-    let t43 = t7 * t34 + t8 * t16;
-    let t44 = t7 * t16 - t8 * t34;
-    let t45 = t36 + p.o5x * t34;
-    let t46 = t7 * t37 + t8 * t15;
-    let t47 = t7 * t15 - t8 * t37;
-    let t48 = t39 + p.o5x * t37;
+    let t31 = fma(-t4, t23, t3 * t22);
+    let t32 = fma(t3, t23, t4 * t22);
+    let t33 = fma(p.o3x, t22, t24);
+    let t34 = fma(-t6, t26, t5 * t25);
+    let t35 = fma(t5, t26, t6 * t25);
+    let t36 = fma(p.o4z, t26, fma(p.o4x, t25, t27));
+    let t37 = fma(-t6, t29, t5 * t28);
+    let t38 = fma(t5, t29, t6 * t28);
+    let t39 = fma(p.o4z, t29, fma(p.o4x, t28, t30));
+    let t40 = fma(-t6, t32, t5 * t31);
+    let t41 = fma(t5, t32, t6 * t31);
+    let t42 = fma(p.o4z, t32, fma(p.o4x, t31, t33));
+    let t43 = fma(t8, t16, t7 * t34);
+    let t44 = fma(-t8, t34, t7 * t16);
+    let t45 = fma(p.o5x, t34, t36);
+    let t46 = fma(t8, t15, t7 * t37);
+    let t47 = fma(-t8, t37, t7 * t15);
+    let t48 = fma(p.o5x, t37, t39);
     let t49 = t7 * t40;
     let t50 = -t8 * t40;
-    let t51 = t42 + p.o5x * t40;
-    let t52 = t9 * t44 + t10 * t35;
-    let t53 = t9 * t35 - t10 * t44;
-    let t54 = t45 + p.o6x * t43;
-    let t55 = t9 * t47 + t10 * t38;
-    let t56 = t9 * t38 - t10 * t47;
-    let t57 = t48 + p.o6x * t46;
-    let t58 = t9 * t50 + t10 * t41;
-    let t59 = t9 * t41 - t10 * t50;
-    let t60 = t51 + p.o6x * t49;
+    let t51 = fma(p.o5x, t40, t42);
+    let t52 = fma(t10, t35, t9 * t44);
+    let t53 = fma(-t10, t44, t9 * t35);
+    let t54 = fma(p.o6x, t43, t45);
+    let t55 = fma(t10, t38, t9 * t47);
+    let t56 = fma(-t10, t47, t9 * t38);
+    let t57 = fma(p.o6x, t46, t48);
+    let t58 = fma(t10, t41, t9 * t50);
+    let t59 = fma(-t10, t50, t9 * t41);
+    let t60 = fma(p.o6x, t49, t51);
     let t61 = p.c6y * t10;
     let t62 = p.c6z * t9;
     let t63 = -t61 - t62;
@@ -5943,238 +7843,379 @@ pub fn control(
     let t67 = p.m4 * p.c4x;
     let t68 = p.m4 * p.c4z;
     let t69 = p.m5 * p.c5z;
-    let t70 = p.m6 * t63 - t68 - t69;
+    let t70 = fma(p.m6, t63, -t68) - t69;
     let t71 = -p.m4 - p.m5 - p.m6;
     let t72 = p.m3 * p.c3x;
     let t73 = p.m5 * p.c5x;
     let t74 = p.m5 + p.m6;
-    let t75 = t8 * t11 + t7 * t64;
-    let t76 = p.c1x * t15 + p.c1y * t16;
-    let t77 = p.c1x * t17 + p.c1y * t15;
+    let t75 = fma(t7, t64, t8 * t11);
+    let t76 = fma(p.c1y, t16, p.c1x * t15);
+    let t77 = fma(p.c1y, t15, p.c1x * t17);
     let t78 = p.o1z + p.c1z;
     let t79 = -t15 * t24;
     let t80 = t16 * t24;
-    let t81 = p.c2x * t18 + p.c2y * t16 + p.c2z * t19;
-    let t82 = p.c2x * t20 + p.c2y * t15 + p.c2z * t21;
-    let t83 = t24 + p.c2x * t22 + p.c2z * t23;
-    let t84 = p.i2xx * t18 + p.i2xy * t16 + p.i2xz * t19;
-    let t85 = p.i2xy * t18 + p.i2yy * t16 + p.i2yz * t19;
-    let t86 = p.i2xz * t18 + p.i2yz * t16 + p.i2zz * t19;
-    let t87 = p.i2xx * t20 + p.i2xy * t15 + p.i2xz * t21;
-    let t88 = p.i2xz * t20 + p.i2yz * t15 + p.i2zz * t21;
+    let t81 = fma(p.c2z, t19, fma(p.c2y, t16, p.c2x * t18));
+    let t82 = fma(p.c2z, t21, fma(p.c2y, t15, p.c2x * t20));
+    let t83 = fma(p.c2z, t23, fma(p.c2x, t22, t24));
+    let t84 = fma(p.i2xz, t19, fma(p.i2xy, t16, p.i2xx * t18));
+    let t85 = fma(p.i2yz, t19, fma(p.i2yy, t16, p.i2xy * t18));
+    let t86 = fma(p.i2zz, t19, fma(p.i2yz, t16, p.i2xz * t18));
+    let t87 = fma(p.i2xz, t21, fma(p.i2xy, t15, p.i2xx * t20));
+    let t88 = fma(p.i2zz, t21, fma(p.i2yz, t15, p.i2xz * t20));
     let t89 = p.m2 * t81;
     let t90 = p.m2 * t82;
     let t91 = p.m2 * t83;
-    let t92 = p.m2 * (t81 * t81 + t82 * t82 + t83 * t83);
+    let t92 = p.m2 * fma(t83, t83, fma(t82, t82, t81 * t81));
     let t93 = -t15 * t33;
     let t94 = t16 * t33;
-    let t95 = t15 * t27 - t16 * t30;
-    let t96 = t27 + p.c3x * t25 + p.c3y * t16 + p.c3z * t26;
-    let t97 = t30 + p.c3x * t28 + p.c3y * t15 + p.c3z * t29;
-    let t98 = t33 + p.c3x * t31 + p.c3z * t32;
-    let t99 = p.i3xx * t25 + p.i3xy * t16 + p.i3xz * t26;
-    let t100 = p.i3xy * t25 + p.i3yy * t16 + p.i3yz * t26;
-    let t101 = p.i3xz * t25 + p.i3yz * t16 + p.i3zz * t26;
-    let t102 = p.i3xx * t28 + p.i3xy * t15 + p.i3xz * t29;
-    let t103 = p.i3xz * t28 + p.i3yz * t15 + p.i3zz * t29;
+    let t95 = fma(-t16, t30, t15 * t27);
+    let t96 = fma(p.c3z, t26, fma(p.c3y, t16, fma(p.c3x, t25, t27)));
+    let t97 = fma(p.c3z, t29, fma(p.c3y, t15, fma(p.c3x, t28, t30)));
+    let t98 = fma(p.c3z, t32, fma(p.c3x, t31, t33));
+    let t99 = fma(p.i3xz, t26, fma(p.i3xy, t16, p.i3xx * t25));
+    let t100 = fma(p.i3yz, t26, fma(p.i3yy, t16, p.i3xy * t25));
+    let t101 = fma(p.i3zz, t26, fma(p.i3yz, t16, p.i3xz * t25));
+    let t102 = fma(p.i3xz, t29, fma(p.i3xy, t15, p.i3xx * t28));
+    let t103 = fma(p.i3zz, t29, fma(p.i3yz, t15, p.i3xz * t28));
     let t104 = p.m3 * t96;
     let t105 = p.m3 * t97;
     let t106 = p.m3 * t98;
-    let t107 = p.m3 * (t96 * t96 + t97 * t97 + t98 * t98);
+    let t107 = p.m3 * fma(t98, t98, fma(t97, t97, t96 * t96));
     let t108 = -t15 * t42;
     let t109 = t16 * t42;
-    let t110 = t15 * t36 - t16 * t39;
-    let t111 = t36 + p.c4x * t34 + p.c4y * t16 + p.c4z * t35;
-    let t112 = t39 + p.c4x * t37 + p.c4y * t15 + p.c4z * t38;
-    let t113 = t42 + p.c4x * t40 + p.c4z * t41;
-    let t114 = p.i4xx * t34 + p.i4xy * t16 + p.i4xz * t35;
-    let t115 = p.i4xy * t34 + p.i4yy * t16 + p.i4yz * t35;
-    let t116 = p.i4xz * t34 + p.i4yz * t16 + p.i4zz * t35;
-    let t117 = p.i4xx * t37 + p.i4xy * t15 + p.i4xz * t38;
-    let t118 = p.i4xz * t37 + p.i4yz * t15 + p.i4zz * t38;
+    let t110 = fma(-t16, t39, t15 * t36);
+    let t111 = fma(p.c4z, t35, fma(p.c4y, t16, fma(p.c4x, t34, t36)));
+    let t112 = fma(p.c4z, t38, fma(p.c4y, t15, fma(p.c4x, t37, t39)));
+    let t113 = fma(p.c4z, t41, fma(p.c4x, t40, t42));
+    let t114 = fma(p.i4xz, t35, fma(p.i4xy, t16, p.i4xx * t34));
+    let t115 = fma(p.i4yz, t35, fma(p.i4yy, t16, p.i4xy * t34));
+    let t116 = fma(p.i4zz, t35, fma(p.i4yz, t16, p.i4xz * t34));
+    let t117 = fma(p.i4xz, t38, fma(p.i4xy, t15, p.i4xx * t37));
+    let t118 = fma(p.i4zz, t38, fma(p.i4yz, t15, p.i4xz * t37));
     let t119 = p.m4 * t111;
     let t120 = p.m4 * t112;
     let t121 = p.m4 * t113;
-    let t122 = p.m4 * (t111 * t111 + t112 * t112 + t113 * t113);
-    let t123 = t41 * t48 - t38 * t51;
-    let t124 = t35 * t51 - t41 * t45;
-    let t125 = t38 * t45 - t35 * t48;
-    let t126 = t45 + p.c5x * t43 + p.c5z * t35;
-    let t127 = t48 + p.c5x * t46 + p.c5z * t38;
-    let t128 = t51 + p.c5x * t49 + p.c5z * t41;
-    let t129 = p.i5xx * t43 + p.i5xy * t44 + p.i5xz * t35;
-    let t130 = p.i5xy * t43 + p.i5yy * t44 + p.i5yz * t35;
-    let t131 = p.i5xz * t43 + p.i5yz * t44 + p.i5zz * t35;
-    let t132 = p.i5xx * t46 + p.i5xy * t47 + p.i5xz * t38;
-    let t133 = p.i5xy * t46 + p.i5yy * t47 + p.i5yz * t38;
-    let t134 = p.i5xz * t46 + p.i5yz * t47 + p.i5zz * t38;
+    let t122 = p.m4 * fma(t113, t113, fma(t112, t112, t111 * t111));
+    let t123 = fma(-t38, t51, t41 * t48);
+    let t124 = fma(-t41, t45, t35 * t51);
+    let t125 = fma(-t35, t48, t38 * t45);
+    let t126 = fma(p.c5z, t35, fma(p.c5x, t43, t45));
+    let t127 = fma(p.c5z, t38, fma(p.c5x, t46, t48));
+    let t128 = fma(p.c5z, t41, fma(p.c5x, t49, t51));
+    let t129 = fma(p.i5xz, t35, fma(p.i5xy, t44, p.i5xx * t43));
+    let t130 = fma(p.i5yz, t35, fma(p.i5yy, t44, p.i5xy * t43));
+    let t131 = fma(p.i5zz, t35, fma(p.i5yz, t44, p.i5xz * t43));
+    let t132 = fma(p.i5xz, t38, fma(p.i5xy, t47, p.i5xx * t46));
+    let t133 = fma(p.i5yz, t38, fma(p.i5yy, t47, p.i5xy * t46));
+    let t134 = fma(p.i5zz, t38, fma(p.i5yz, t47, p.i5xz * t46));
     let t135 = p.m5 * t126;
     let t136 = p.m5 * t127;
     let t137 = p.m5 * t128;
-    let t138 = p.m5 * (t126 * t126 + t127 * t127 + t128 * t128);
-    let t139 = t49 * t57 - t46 * t60;
-    let t140 = t43 * t60 - t49 * t54;
-    let t141 = t46 * t54 - t43 * t57;
-    let t142 = t54 + p.c6x * t43 + p.c6y * t52 + p.c6z * t53;
-    let t143 = t57 + p.c6x * t46 + p.c6y * t55 + p.c6z * t56;
-    let t144 = t60 + p.c6x * t49 + p.c6y * t58 + p.c6z * t59;
-    let t145 = p.i6xx * t43 + p.i6xy * t52 + p.i6xz * t53;
-    let t146 = p.i6xy * t43 + p.i6yy * t52 + p.i6yz * t53;
-    let t147 = p.i6xz * t43 + p.i6yz * t52 + p.i6zz * t53;
-    let t148 = p.i6xx * t46 + p.i6xy * t55 + p.i6xz * t56;
-    let t149 = p.i6xy * t46 + p.i6yy * t55 + p.i6yz * t56;
-    let t150 = p.i6xz * t46 + p.i6yz * t55 + p.i6zz * t56;
+    let t138 = p.m5 * fma(t128, t128, fma(t127, t127, t126 * t126));
+    let t139 = fma(-t46, t60, t49 * t57);
+    let t140 = fma(-t49, t54, t43 * t60);
+    let t141 = fma(-t43, t57, t46 * t54);
+    let t142 = fma(p.c6z, t53, fma(p.c6y, t52, fma(p.c6x, t43, t54)));
+    let t143 = fma(p.c6z, t56, fma(p.c6y, t55, fma(p.c6x, t46, t57)));
+    let t144 = fma(p.c6z, t59, fma(p.c6y, t58, fma(p.c6x, t49, t60)));
+    let t145 = fma(p.i6xz, t53, fma(p.i6xy, t52, p.i6xx * t43));
+    let t146 = fma(p.i6yz, t53, fma(p.i6yy, t52, p.i6xy * t43));
+    let t147 = fma(p.i6zz, t53, fma(p.i6yz, t52, p.i6xz * t43));
+    let t148 = fma(p.i6xz, t56, fma(p.i6xy, t55, p.i6xx * t46));
+    let t149 = fma(p.i6yz, t56, fma(p.i6yy, t55, p.i6xy * t46));
+    let t150 = fma(p.i6zz, t56, fma(p.i6yz, t55, p.i6xz * t46));
     let t151 = p.m6 * t142;
     let t152 = p.m6 * t143;
     let t153 = p.m6 * t144;
-    let t154 = p.m6 * (t142 * t142 + t143 * t143 + t144 * t144);
-    let t155 = (t43 * t145 + t52 * t146 + t53 * t147) - t142 * t151 + t154;
-    let t156 = (t46 * t145 + t55 * t146 + t56 * t147) - t143 * t151;
-    let t157 = (t49 * t145 + t58 * t146 + t59 * t147) - t144 * t151;
-    let t158 = (t46 * t148 + t55 * t149 + t56 * t150) + t154 - t143 * t152;
-    let t159 = (t49 * t148 + t58 * t149 + t59 * t150) - t144 * t152;
-    let t160 = (t49 * (p.i6xx * t49 + p.i6xy * t58 + p.i6xz * t59)
-        + t58 * (p.i6xy * t49 + p.i6yy * t58 + p.i6yz * t59)
-        + t59 * (p.i6xz * t49 + p.i6yz * t58 + p.i6zz * t59)) + t154 - t144 * t153;
-    let t161 = t43 * t155 + t46 * t156 + t49 * t157 + t141 * t152 - t140 * t153;
-    let t162 = t43 * t156 + t46 * t158 + t49 * t159 + t139 * t153 - t141 * t151;
-    let t163 = t43 * t157 + t46 * t159 + t49 * t160 + t140 * t151 - t139 * t152;
-    let t164 = p.m6 * t139 - t49 * t152 + t46 * t153;
-    let t165 = p.m6 * t140 - t43 * t153 + t49 * t151;
-    let t166 = p.m6 * t141 - t46 * t151 + t43 * t152;
+    let t154 = p.m6 * fma(t144, t144, fma(t143, t143, t142 * t142));
+    let t155 = fma(-t142, t151, fma(t53, t147, fma(t52, t146, t43 * t145))) + t154;
+    let t156 = fma(-t143, t151, fma(t56, t147, fma(t55, t146, t46 * t145)));
+    let t157 = fma(-t144, t151, fma(t59, t147, fma(t58, t146, t49 * t145)));
+    let t158 = fma(-t143, t152, fma(t56, t150, fma(t55, t149, t46 * t148)) + t154);
+    let t159 = fma(-t144, t152, fma(t59, t150, fma(t58, t149, t49 * t148)));
+    let t160 = fma(
+        -t144,
+        t153,
+        fma(
+            t59,
+            fma(p.i6zz, t59, fma(p.i6yz, t58, p.i6xz * t49)),
+            fma(
+                t58,
+                fma(p.i6yz, t59, fma(p.i6yy, t58, p.i6xy * t49)),
+                t49 * fma(p.i6xz, t59, fma(p.i6xy, t58, p.i6xx * t49)),
+            ),
+        ) + t154,
+    );
+    let t0_f = fma(t141, t152, fma(t49, t157, fma(t46, t156, t43 * t155)));
+    let t161 = fma(-t140, t153, t0_f);
+    let t1_f = fma(t139, t153, fma(t49, t159, fma(t46, t158, t43 * t156)));
+    let t162 = fma(-t141, t151, t1_f);
+    let t2_f = fma(t140, t151, fma(t49, t160, fma(t46, t159, t43 * t157)));
+    let t163 = fma(-t139, t152, t2_f);
+    let t164 = fma(t46, t153, fma(-t49, t152, p.m6 * t139));
+    let t165 = fma(t49, t151, fma(-t43, t153, p.m6 * t140));
+    let t166 = fma(t43, t152, fma(-t46, t151, p.m6 * t141));
     let t167 = t74;
     let t168 = t135 + t151;
     let t169 = t136 + t152;
     let t170 = t137 + t153;
-    let t171 = ((t43 * t129 + t44 * t130 + t35 * t131) - t126 * t135 + t138) + t155;
-    let t172 = ((t46 * t129 + t47 * t130 + t38 * t131) - t127 * t135) + t156;
-    let t173 = ((t49 * t129 + t50 * t130 + t41 * t131) - t128 * t135) + t157;
-    let t174 = ((t46 * t132 + t47 * t133 + t38 * t134) + t138 - t127 * t136) + t158;
-    let t175 = ((t49 * t132 + t50 * t133 + t41 * t134) - t128 * t136) + t159;
-    let t176 = ((t49 * (p.i5xx * t49 + p.i5xy * t50 + p.i5xz * t41)
-        + t50 * (p.i5xy * t49 + p.i5yy * t50 + p.i5yz * t41)
-        + t41 * (p.i5xz * t49 + p.i5yz * t50 + p.i5zz * t41)) + t138 - t128 * t137)
-        + t160;
-    let t177 = t35 * t171 + t38 * t172 + t41 * t173 + t125 * t169 - t124 * t170;
-    let t178 = t35 * t172 + t38 * t174 + t41 * t175 + t123 * t170 - t125 * t168;
-    let t179 = t35 * t173 + t38 * t175 + t41 * t176 + t124 * t168 - t123 * t169;
-    let t180 = t123 * t167 - t41 * t169 + t38 * t170;
-    let t181 = t124 * t167 - t35 * t170 + t41 * t168;
-    let t182 = t125 * t167 - t38 * t168 + t35 * t169;
+    let t171 = fma(-t126, t135, fma(t35, t131, fma(t44, t130, t43 * t129))) + t138
+        + t155;
+    let t172 = fma(-t127, t135, fma(t38, t131, fma(t47, t130, t46 * t129))) + t156;
+    let t173 = fma(-t128, t135, fma(t41, t131, fma(t50, t130, t49 * t129))) + t157;
+    let t174 = fma(-t127, t136, fma(t38, t134, fma(t47, t133, t46 * t132)) + t138)
+        + t158;
+    let t175 = fma(-t128, t136, fma(t41, t134, fma(t50, t133, t49 * t132))) + t159;
+    let t176 = fma(
+        -t128,
+        t137,
+        fma(
+            t41,
+            fma(p.i5zz, t41, fma(p.i5yz, t50, p.i5xz * t49)),
+            fma(
+                t50,
+                fma(p.i5yz, t41, fma(p.i5yy, t50, p.i5xy * t49)),
+                t49 * fma(p.i5xz, t41, fma(p.i5xy, t50, p.i5xx * t49)),
+            ),
+        ) + t138,
+    ) + t160;
+    let t3_f = fma(t125, t169, fma(t41, t173, fma(t38, t172, t35 * t171)));
+    let t177 = fma(-t124, t170, t3_f);
+    let t4_f = fma(t123, t170, fma(t41, t175, fma(t38, t174, t35 * t172)));
+    let t178 = fma(-t125, t168, t4_f);
+    let t5_f = fma(t124, t168, fma(t41, t176, fma(t38, t175, t35 * t173)));
+    let t179 = fma(-t123, t169, t5_f);
+    let t180 = fma(t38, t170, fma(-t41, t169, t123 * t167));
+    let t181 = fma(t41, t168, fma(-t35, t170, t124 * t167));
+    let t182 = fma(t35, t169, fma(-t38, t168, t125 * t167));
     let t183 = p.m4 + t167;
     let t184 = t119 + t168;
     let t185 = t120 + t169;
     let t186 = t121 + t170;
-    let t187 = ((t34 * t114 + t16 * t115 + t35 * t116) - t111 * t119 + t122) + t171;
-    let t188 = ((t37 * t114 + t15 * t115 + t38 * t116) - t112 * t119) + t172;
-    let t189 = ((t40 * t114 + t41 * t116) - t113 * t119) + t173;
-    let t190 = ((t37 * t117 + t15 * (p.i4xy * t37 + p.i4yy * t15 + p.i4yz * t38)
-        + t38 * t118) + t122 - t112 * t120) + t174;
-    let t191 = ((t40 * t117 + t41 * t118) - t113 * t120) + t175;
-    let t192 = t108 * t183 + t15 * t186;
-    let t193 = t109 * t183 - t16 * t186;
-    let t194 = t110 * t183 - t15 * t184 + t16 * t185;
+    let t187 = fma(-t111, t119, fma(t35, t116, fma(t16, t115, t34 * t114))) + t122
+        + t171;
+    let t188 = fma(-t112, t119, fma(t38, t116, fma(t15, t115, t37 * t114))) + t172;
+    let t189 = fma(-t113, t119, fma(t41, t116, t40 * t114)) + t173;
+    let t190 = fma(
+        -t112,
+        t120,
+        fma(
+            t38,
+            t118,
+            fma(t15, fma(p.i4yz, t38, fma(p.i4yy, t15, p.i4xy * t37)), t37 * t117),
+        ) + t122,
+    ) + t174;
+    let t191 = fma(-t113, t120, fma(t41, t118, t40 * t117)) + t175;
+    let t192 = fma(t15, t186, t108 * t183);
+    let t193 = fma(-t16, t186, t109 * t183);
+    let t194 = fma(t16, t185, fma(-t15, t184, t110 * t183));
     let t195 = p.m3 + t183;
     let t196 = t104 + t184;
     let t197 = t105 + t185;
     let t198 = t106 + t186;
-    let t199 = ((t25 * t99 + t16 * t100 + t26 * t101) - t96 * t104 + t107) + t187;
-    let t200 = ((t28 * t99 + t15 * t100 + t29 * t101) - t97 * t104) + t188;
-    let t201 = ((t31 * t99 + t32 * t101) - t98 * t104) + t189;
-    let t202 = ((t28 * t102 + t15 * (p.i3xy * t28 + p.i3yy * t15 + p.i3yz * t29)
-        + t29 * t103) + t107 - t97 * t105) + t190;
-    let t203 = ((t31 * t102 + t32 * t103) - t98 * t105) + t191;
-    let t204 = t93 * t195 + t15 * t198;
-    let t205 = t94 * t195 - t16 * t198;
+    let t199 = fma(-t96, t104, fma(t26, t101, fma(t16, t100, t25 * t99))) + t107 + t187;
+    let t200 = fma(-t97, t104, fma(t29, t101, fma(t15, t100, t28 * t99))) + t188;
+    let t201 = fma(-t98, t104, fma(t32, t101, t31 * t99)) + t189;
+    let t202 = fma(
+        -t97,
+        t105,
+        fma(
+            t29,
+            t103,
+            fma(t15, fma(p.i3yz, t29, fma(p.i3yy, t15, p.i3xy * t28)), t28 * t102),
+        ) + t107,
+    ) + t190;
+    let t203 = fma(-t98, t105, fma(t32, t103, t31 * t102)) + t191;
+    let t204 = fma(t15, t198, t93 * t195);
+    let t205 = fma(-t16, t198, t94 * t195);
     let t206 = p.m2 + t195;
     let t207 = t91 + t198;
-    let t208 = ((t20 * t84 + t15 * t85 + t21 * t86) - t82 * t89) + t200;
-    let t209 = (p.i1zz + p.m1 * (t76 * t76 + t77 * t77 + t78 * t78) - t78 * (p.m1 * t78))
-        + (((t22 * (p.i2xx * t22 + p.i2xz * t23) + t23 * (p.i2xz * t22 + p.i2zz * t23))
-            + t92 - t83 * t91)
-            + (((t31 * (p.i3xx * t31 + p.i3xz * t32)
-                + t32 * (p.i3xz * t31 + p.i3zz * t32)) + t107 - t98 * t106)
-                + (((t40 * (p.i4xx * t40 + p.i4xz * t41)
-                    + t41 * (p.i4xz * t40 + p.i4zz * t41)) + t122 - t113 * t121)
-                    + t176)));
-    let t210 = t16 * (t16 * t199 + t15 * t200 + t95 * t197 - t94 * t198);
-    let t211 = t15 * (t16 * t200 + t15 * t202 + t93 * t198 - t95 * t196);
-    let t212 = t16 * (t16 * t187 + t15 * t188 + t110 * t185 - t109 * t186);
-    let t213 = t15 * (t16 * t188 + t15 * t190 + t108 * t186 - t110 * t184);
+    let t208 = fma(-t82, t89, fma(t21, t86, fma(t15, t85, t20 * t84))) + t200;
+    let t209 = fma(
+        -t78,
+        p.m1 * t78,
+        fma(p.m1, fma(t78, t78, fma(t77, t77, t76 * t76)), p.i1zz),
+    )
+        + (fma(
+            -t83,
+            t91,
+            fma(
+                t23,
+                fma(p.i2zz, t23, p.i2xz * t22),
+                t22 * fma(p.i2xz, t23, p.i2xx * t22),
+            ) + t92,
+        )
+            + (fma(
+                -t98,
+                t106,
+                fma(
+                    t32,
+                    fma(p.i3zz, t32, p.i3xz * t31),
+                    t31 * fma(p.i3xz, t32, p.i3xx * t31),
+                ) + t107,
+            )
+                + (fma(
+                    -t113,
+                    t121,
+                    fma(
+                        t41,
+                        fma(p.i4zz, t41, p.i4xz * t40),
+                        t40 * fma(p.i4xz, t41, p.i4xx * t40),
+                    ) + t122,
+                ) + t176)));
+    let t210 = t16 * fma(-t94, t198, fma(t95, t197, fma(t15, t200, t16 * t199)));
+    let t211 = t15 * fma(-t95, t196, fma(t93, t198, fma(t15, t202, t16 * t200)));
+    let t212 = t16 * fma(-t109, t186, fma(t110, t185, fma(t15, t188, t16 * t187)));
+    let t213 = t15 * fma(-t110, t184, fma(t108, t186, fma(t15, t190, t16 * t188)));
     let t214 = t16 * t177;
     let t215 = t15 * t178;
     let t216 = t16 * t161;
     let t217 = t15 * t162;
     let t218 = t5
-        * (p.g * t7 * (p.m6 * t65 - t73) + p.g * p.m6 * t8 * t64
-            + p.g * (p.o5x * (-p.m5 - p.m6) - t67));
+        * fma(
+            p.g,
+            fma(p.o5x, -p.m5 - p.m6, -t67),
+            fma(p.g * p.m6 * t8, t64, p.g * t7 * fma(p.m6, t65, -t73)),
+        );
     let t219 = p.g * t6 * t70;
-    let t220 = t3 * (t218 + t219 + p.g * (p.o4x * t71 - t72));
-    let t221 = p.g * t7 * (p.m6 * t11 + t73) + p.g * p.m6 * t8 * t14
-        + p.g * (t67 + p.o5x * t74);
+    let t220 = t3 * fma(p.g, fma(p.o4x, t71, -t72), t218 + t219);
+    let t221 = fma(
+        p.g,
+        fma(p.o5x, t74, t67),
+        fma(p.g * p.m6 * t8, t14, p.g * t7 * fma(p.m6, t11, t73)),
+    );
     let t222 = t6 * t221;
     let t223 = p.g * t5 * t70;
-    let t224 = t222 + t223 + p.g * (p.o4z * t71 - p.m3 * p.c3z);
+    let t224 = fma(p.g, fma(-p.m3, p.c3z, p.o4z * t71), t222 + t223);
     let t225 = t4 * t224;
     let t226 = t3 * t224;
     let t227 = t5 * t221;
-    let t228 = p.g * t6 * (t68 + t69 + p.m6 * t66);
-    let t229 = t4 * (t227 + t228 + p.g * (t72 + p.o4x * (p.m4 + p.m5 + p.m6)));
+    let t228 = p.g * t6 * fma(p.m6, t66, t68 + t69);
+    let t229 = t4 * fma(p.g, fma(p.o4x, p.m4 + p.m5 + p.m6, t72), t227 + t228);
     let t230 = t222 + t223;
-    let t231 = p.g * p.m6 * t6 * t14 + p.g * p.m6 * t5 * t8 * t63;
+    let t231 = fma(p.g * p.m6 * t5 * t8, t63, p.g * p.m6 * t6 * t14);
     let t232 = 1.0 / t209;
-    let t233 = (t16 * (((t22 * t84 + t23 * t86) - t83 * t89) + t201)
-        + t15 * (((t22 * t87 + t23 * t88) - t83 * t90) + t203) + t80 * (t89 + t196)
-        - t79 * (t90 + t197)) * t232;
-    let t234 = (t16 * t201 + t15 * t203 + t94 * t196 - t93 * t197) * t232;
-    let t235 = (t16 * t189 + t15 * t191 + t109 * t184 - t108 * t185) * t232;
+    let t233 = fma(
+        -t79,
+        t90 + t197,
+        fma(
+            t80,
+            t89 + t196,
+            fma(
+                t15,
+                fma(-t83, t90, fma(t23, t88, t22 * t87)) + t203,
+                t16 * (fma(-t83, t89, fma(t23, t86, t22 * t84)) + t201),
+            ),
+        ),
+    ) * t232;
+    let t234 = fma(-t93, t197, fma(t94, t196, fma(t15, t203, t16 * t201))) * t232;
+    let t235 = fma(-t108, t185, fma(t109, t184, fma(t15, t191, t16 * t189))) * t232;
     let t236 = t179 * t232;
     let t237 = t163 * t232;
-    let t238 = t16
-        * (t16 * (((t18 * t84 + t16 * t85 + t19 * t86) - t81 * t89 + t92) + t199)
-            + t15 * t208 - t80 * t207)
-        + t15
-            * (t16 * t208
-                + t15
-                    * (((t20 * t87 + t15 * (p.i2xy * t20 + p.i2yy * t15 + p.i2yz * t21)
-                        + t21 * t88) + t92 - t82 * t90) + t202) + t79 * t207)
-        + t79 * (t79 * t206 + t15 * t207) + t80 * (t80 * t206 - t16 * t207)
-        - t209 * t233 * t233;
+    let t6_f = fma(
+        t80,
+        fma(-t16, t207, t80 * t206),
+        fma(
+            t79,
+            fma(t15, t207, t79 * t206),
+            fma(
+                t15,
+                fma(
+                    t79,
+                    t207,
+                    fma(
+                        t15,
+                        fma(
+                            -t82,
+                            t90,
+                            fma(
+                                t21,
+                                t88,
+                                fma(
+                                    t15,
+                                    fma(p.i2yz, t21, fma(p.i2yy, t15, p.i2xy * t20)),
+                                    t20 * t87,
+                                ),
+                            ) + t92,
+                        ) + t202,
+                        t16 * t208,
+                    ),
+                ),
+                t16
+                    * fma(
+                        -t80,
+                        t207,
+                        fma(
+                            t15,
+                            t208,
+                            t16
+                                * (fma(-t81, t89, fma(t19, t86, fma(t16, t85, t18 * t84)))
+                                    + t92 + t199),
+                        ),
+                    ),
+            ),
+        ),
+    );
+    let t238 = fma(-t209 * t233, t233, t6_f);
     let t239 = 1.0 / t238;
-    let t240 = t239 * (t210 + t211 + t79 * t204 + t80 * t205 - t209 * t233 * t234);
-    let t241 = t239 * (t212 + t213 + t79 * t192 + t80 * t193 - t209 * t233 * t235);
-    let t242 = t239 * (t214 + t215 + t79 * t180 + t80 * t181 - t209 * t233 * t236);
-    let t243 = t239 * (t216 + t217 + t79 * t164 + t80 * t165 - t209 * t233 * t237);
-    let t244 = t210 + t211 + t93 * t204 + t94 * t205
-        + t95 * (t95 * t195 - t15 * t196 + t16 * t197) - t209 * t234 * t234
-        - t238 * t240 * t240;
+    let t240 = t239
+        * fma(-t209 * t233, t234, fma(t80, t205, fma(t79, t204, t210 + t211)));
+    let t241 = t239
+        * fma(-t209 * t233, t235, fma(t80, t193, fma(t79, t192, t212 + t213)));
+    let t242 = t239
+        * fma(-t209 * t233, t236, fma(t80, t181, fma(t79, t180, t214 + t215)));
+    let t243 = t239
+        * fma(-t209 * t233, t237, fma(t80, t165, fma(t79, t164, t216 + t217)));
+    let t7_f = fma(
+        t95,
+        fma(t16, t197, fma(-t15, t196, t95 * t195)),
+        fma(t94, t205, fma(t93, t204, t210 + t211)),
+    );
+    let t244 = fma(-t238 * t240, t240, fma(-t209 * t234, t234, t7_f));
     let t245 = 1.0 / t244;
-    let t246 = t245
-        * (t212 + t213 + t93 * t192 + t94 * t193 + t95 * t194 - t209 * t234 * t235
-            - t238 * t240 * t241);
-    let t247 = t245
-        * (t214 + t215 + t93 * t180 + t94 * t181 + t95 * t182 - t209 * t234 * t236
-            - t238 * t240 * t242);
-    let t248 = t245
-        * (t216 + t217 + t93 * t164 + t94 * t165 + t95 * t166 - t209 * t234 * t237
-            - t238 * t240 * t243);
-    let t249 = t212 + t213 + t108 * t192 + t109 * t193 + t110 * t194 - t209 * t235 * t235
-        - t238 * t241 * t241 - t244 * t246 * t246;
+    let t8_f = fma(t95, t194, fma(t94, t193, fma(t93, t192, t212 + t213)));
+    let t246 = t245 * fma(-t238 * t240, t241, fma(-t209 * t234, t235, t8_f));
+    let t9_f = fma(t95, t182, fma(t94, t181, fma(t93, t180, t214 + t215)));
+    let t247 = t245 * fma(-t238 * t240, t242, fma(-t209 * t234, t236, t9_f));
+    let t10_f = fma(t95, t166, fma(t94, t165, fma(t93, t164, t216 + t217)));
+    let t248 = t245 * fma(-t238 * t240, t243, fma(-t209 * t234, t237, t10_f));
+    let t11_f = fma(t110, t194, fma(t109, t193, fma(t108, t192, t212 + t213)));
+    let t249 = fma(
+        -t244 * t246,
+        t246,
+        fma(-t238 * t241, t241, fma(-t209 * t235, t235, t11_f)),
+    );
     let t250 = 1.0 / t249;
+    let t12_f = fma(t110, t182, fma(t109, t181, fma(t108, t180, t214 + t215)));
     let t251 = t250
-        * (t214 + t215 + t108 * t180 + t109 * t181 + t110 * t182 - t209 * t235 * t236
-            - t238 * t241 * t242 - t244 * t246 * t247);
+        * fma(
+            -t244 * t246,
+            t247,
+            fma(-t238 * t241, t242, fma(-t209 * t235, t236, t12_f)),
+        );
+    let t13_f = fma(t110, t166, fma(t109, t165, fma(t108, t164, t216 + t217)));
     let t252 = t250
-        * (t216 + t217 + t108 * t164 + t109 * t165 + t110 * t166 - t209 * t235 * t237
-            - t238 * t241 * t243 - t244 * t246 * t248);
-    let t253 = t35 * t177 + t38 * t178 + t41 * t179 + t123 * t180 + t124 * t181
-        + t125 * t182 - t209 * t236 * t236 - t238 * t242 * t242 - t244 * t247 * t247
-        - t249 * t251 * t251;
+        * fma(
+            -t244 * t246,
+            t248,
+            fma(-t238 * t241, t243, fma(-t209 * t235, t237, t13_f)),
+        );
+    let t14_f = fma(t123, t180, fma(t41, t179, fma(t38, t178, t35 * t177)));
+    let t15_f = fma(-t209 * t236, t236, fma(t125, t182, fma(t124, t181, t14_f)));
+    let t253 = fma(
+        -t249 * t251,
+        t251,
+        fma(-t244 * t247, t247, fma(-t238 * t242, t242, t15_f)),
+    );
     let t254 = 1.0 / t253;
+    let t16_f = fma(t123, t164, fma(t41, t163, fma(t38, t162, t35 * t161)));
+    let t17_f = fma(-t209 * t236, t237, fma(t125, t166, fma(t124, t165, t16_f)));
     let t255 = t254
-        * (t35 * t161 + t38 * t162 + t41 * t163 + t123 * t164 + t124 * t165 + t125 * t166
-            - t209 * t236 * t237 - t238 * t242 * t243 - t244 * t247 * t248
-            - t249 * t251 * t252);
+        * fma(
+            -t249 * t251,
+            t252,
+            fma(-t244 * t247, t248, fma(-t238 * t242, t243, t17_f)),
+        );
     let t256 = q1 - x_ref[0];
     let t257 = q2 - x_ref[1];
     let t258 = q3 - x_ref[2];
@@ -6187,54 +8228,110 @@ pub fn control(
     let t265 = dq4 - x_ref[9];
     let t266 = dq5 - x_ref[10];
     let t267 = dq6 - x_ref[11];
-    let t268 = s1_7 * t256 + s2_7 * t257 + s3_7 * t258 + s4_7 * t259 + s5_7 * t260
-        + s6_7 * t261 + s7_7 * t262 + s7_8 * t263 + s7_9 * t264 + s7_10 * t265
-        + s7_11 * t266 + s7_12 * t267;
-    let t269 = s1_8 * t256 + s2_8 * t257 + s3_8 * t258 + s4_8 * t259 + s5_8 * t260
-        + s6_8 * t261 + s7_8 * t262 + s8_8 * t263 + s8_9 * t264 + s8_10 * t265
-        + s8_11 * t266 + s8_12 * t267 - t233 * t268;
-    let t270 = s1_9 * t256 + s2_9 * t257 + s3_9 * t258 + s4_9 * t259 + s5_9 * t260
-        + s6_9 * t261 + s7_9 * t262 + s8_9 * t263 + s9_9 * t264 + s9_10 * t265
-        + s9_11 * t266 + s9_12 * t267 - t234 * t268 - t240 * t269;
-    let t271 = s1_10 * t256 + s2_10 * t257 + s3_10 * t258 + s4_10 * t259 + s5_10 * t260
-        + s6_10 * t261 + s7_10 * t262 + s8_10 * t263 + s9_10 * t264 + s10_10 * t265
-        + s10_11 * t266 + s10_12 * t267 - t235 * t268 - t241 * t269 - t246 * t270;
-    let t272 = s1_11 * t256 + s2_11 * t257 + s3_11 * t258 + s4_11 * t259 + s5_11 * t260
-        + s6_11 * t261 + s7_11 * t262 + s8_11 * t263 + s9_11 * t264 + s10_11 * t265
-        + s11_11 * t266 + s11_12 * t267 - t236 * t268 - t242 * t269 - t247 * t270
-        - t251 * t271;
+    let t18_f = fma(s4_7, t259, fma(s3_7, t258, fma(s2_7, t257, s1_7 * t256)));
+    let t19_f = fma(s7_7, t262, fma(s6_7, t261, fma(s5_7, t260, t18_f)));
+    let t20_f = fma(s7_10, t265, fma(s7_9, t264, fma(s7_8, t263, t19_f)));
+    let t268 = fma(s7_12, t267, fma(s7_11, t266, t20_f));
+    let t21_f = fma(s4_8, t259, fma(s3_8, t258, fma(s2_8, t257, s1_8 * t256)));
+    let t22_f = fma(s7_8, t262, fma(s6_8, t261, fma(s5_8, t260, t21_f)));
+    let t23_f = fma(s8_10, t265, fma(s8_9, t264, fma(s8_8, t263, t22_f)));
+    let t269 = fma(-t233, t268, fma(s8_12, t267, fma(s8_11, t266, t23_f)));
+    let t24_f = fma(s4_9, t259, fma(s3_9, t258, fma(s2_9, t257, s1_9 * t256)));
+    let t25_f = fma(s7_9, t262, fma(s6_9, t261, fma(s5_9, t260, t24_f)));
+    let t26_f = fma(s9_10, t265, fma(s9_9, t264, fma(s8_9, t263, t25_f)));
+    let t27_f = fma(-t234, t268, fma(s9_12, t267, fma(s9_11, t266, t26_f)));
+    let t270 = fma(-t240, t269, t27_f);
+    let t28_f = fma(s4_10, t259, fma(s3_10, t258, fma(s2_10, t257, s1_10 * t256)));
+    let t29_f = fma(s7_10, t262, fma(s6_10, t261, fma(s5_10, t260, t28_f)));
+    let t30_f = fma(s10_10, t265, fma(s9_10, t264, fma(s8_10, t263, t29_f)));
+    let t31_f = fma(-t235, t268, fma(s10_12, t267, fma(s10_11, t266, t30_f)));
+    let t271 = fma(-t246, t270, fma(-t241, t269, t31_f));
+    let t32_f = fma(s4_11, t259, fma(s3_11, t258, fma(s2_11, t257, s1_11 * t256)));
+    let t33_f = fma(s7_11, t262, fma(s6_11, t261, fma(s5_11, t260, t32_f)));
+    let t34_f = fma(s10_11, t265, fma(s9_11, t264, fma(s8_11, t263, t33_f)));
+    let t35_f = fma(-t236, t268, fma(s11_12, t267, fma(s11_11, t266, t34_f)));
+    let t272 = fma(-t251, t271, fma(-t247, t270, fma(-t242, t269, t35_f)));
+    let t36_f = fma(
+        -t238 * t243,
+        t243,
+        fma(-t209 * t237, t237, fma(p.m6, fma(p.c6y, p.c6y, p.c6z * p.c6z), p.i6xx)),
+    );
+    let t37_f = fma(s4_12, t259, fma(s3_12, t258, fma(s2_12, t257, s1_12 * t256)));
+    let t38_f = fma(s7_12, t262, fma(s6_12, t261, fma(s5_12, t260, t37_f)));
+    let t39_f = fma(s10_12, t265, fma(s9_12, t264, fma(s8_12, t263, t38_f)));
+    let t40_f = fma(-t237, t268, fma(s12_12, t267, fma(s11_12, t266, t39_f)));
+    let t41_f = fma(-t252, t271, fma(-t248, t270, fma(-t243, t269, t40_f)));
     let t273 = (1.0
-        / (p.i6xx + p.m6 * (p.c6z * p.c6z + p.c6y * p.c6y) - t209 * t237 * t237
-            - t238 * t243 * t243 - t244 * t248 * t248 - t249 * t252 * t252
-            - t253 * t255 * t255))
-        * (s1_12 * t256 + s2_12 * t257 + s3_12 * t258 + s4_12 * t259 + s5_12 * t260
-            + s6_12 * t261 + s7_12 * t262 + s8_12 * t263 + s9_12 * t264 + s10_12 * t265
-            + s11_12 * t266 + s12_12 * t267 - t237 * t268 - t243 * t269 - t248 * t270
-            - t252 * t271 - t255 * t272);
-    let t274 = t254 * t272 - t255 * t273;
-    let t275 = t250 * t271 - t251 * t274 - t252 * t273;
-    let t276 = t245 * t270 - t246 * t275 - t247 * t274 - t248 * t273;
-    let t277 = t239 * t269 - t240 * t276 - t241 * t275 - t242 * t274 - t243 * t273;
+        / fma(
+            -t253 * t255,
+            t255,
+            fma(-t249 * t252, t252, fma(-t244 * t248, t248, t36_f)),
+        )) * fma(-t255, t272, t41_f);
+    let t274 = fma(-t255, t273, t254 * t272);
+    let t275 = fma(-t252, t273, fma(-t251, t274, t250 * t271));
+    let t276 = fma(-t248, t273, fma(-t247, t274, fma(-t246, t275, t245 * t270)));
+    let t42_f = fma(-t242, t274, fma(-t241, t275, fma(-t240, t276, t239 * t269)));
+    let t277 = fma(-t243, t273, t42_f);
+    let t43_f = fma(-t235, t275, fma(-t234, t276, fma(-t233, t277, t232 * t268)));
     [
-        -(1.0 / p.r_weight[0])
-            * (t232 * t268 - t233 * t277 - t234 * t276 - t235 * t275 - t236 * t274
-                - t237 * t273),
-        t1 * (t220 + t225 + p.g * (p.o3x * (-p.m3 - p.m4 - p.m5 - p.m6) - p.m2 * p.c2x))
-            + t2 * (t226 + t229 - p.g * p.m2 * p.c2z) - (1.0 / p.r_weight[1]) * t277,
-        t1 * (t220 + t225) + t2 * (t226 + t229) - (1.0 / p.r_weight[2]) * t276,
-        t1 * (t3 * (t218 + t219) + t4 * t230) + t2 * (t3 * t230 + t4 * (t227 + t228))
-            - (1.0 / p.r_weight[3]) * t275,
-        p.g
-            * (p.m6
-                * (t1 * (t3 * t6 * t75 + t4 * t5 * t75)
-                    + t2 * (t3 * t5 * t75 + t4 * t6 * (t8 * t65 + t7 * t14)))
-                + p.m5 * p.c5x * t8
-                    * (t1 * (t3 * t6 + t4 * t5) + t2 * (t3 * t5 - t4 * t6)))
-            - (1.0 / p.r_weight[4]) * t274,
-        t1 * (t3 * (p.g * p.m6 * t5 * t64 + p.g * p.m6 * t6 * t8 * t63) + t4 * t231)
-            + t2
-                * (t3 * t231 + t4 * (p.g * p.m6 * t5 * t14 + p.g * p.m6 * t6 * t8 * t66))
-            - (1.0 / p.r_weight[5]) * t273,
+        -(1.0 / p.r_weight[0]) * fma(-t237, t273, fma(-t236, t274, t43_f)),
+        fma(
+            -1.0 / p.r_weight[1],
+            t277,
+            fma(
+                t2,
+                fma(-p.g * p.m2, p.c2z, t226 + t229),
+                t1
+                    * fma(
+                        p.g,
+                        fma(-p.m2, p.c2x, p.o3x * (-p.m3 - p.m4 - p.m5 - p.m6)),
+                        t220 + t225,
+                    ),
+            ),
+        ),
+        fma(-1.0 / p.r_weight[2], t276, fma(t2, t226 + t229, t1 * (t220 + t225))),
+        fma(
+            -1.0 / p.r_weight[3],
+            t275,
+            fma(
+                t2,
+                fma(t4, t227 + t228, t3 * t230),
+                t1 * fma(t4, t230, t3 * (t218 + t219)),
+            ),
+        ),
+        fma(
+            -1.0 / p.r_weight[4],
+            t274,
+            p.g
+                * fma(
+                    p.m5 * p.c5x * t8,
+                    fma(t2, fma(-t4, t6, t3 * t5), t1 * fma(t4, t5, t3 * t6)),
+                    p.m6
+                        * fma(
+                            t2,
+                            fma(t4 * t6, fma(t7, t14, t8 * t65), t3 * t5 * t75),
+                            t1 * fma(t4 * t5, t75, t3 * t6 * t75),
+                        ),
+                ),
+        ),
+        fma(
+            -1.0 / p.r_weight[5],
+            t273,
+            fma(
+                t2,
+                fma(
+                    t4,
+                    fma(p.g * p.m6 * t6 * t8, t66, p.g * p.m6 * t5 * t14),
+                    t3 * t231,
+                ),
+                t1
+                    * fma(
+                        t4,
+                        t231,
+                        t3 * fma(p.g * p.m6 * t6 * t8, t63, p.g * p.m6 * t5 * t64),
+                    ),
+            ),
+        ),
     ]
 }
 /// Q and R of the parameters as full symmetric matrices (a full weight's upper triangle mirrored).
@@ -6506,4 +8603,13 @@ pub fn unpack(s: &[f64; RICCATI]) -> [[f64; STATE]; STATE] {
             s[77],
         ],
     ]
+}
+/// `a·b + c`: one fused multiply-add (`f64::mul_add`) where the target
+/// has FMA (`-C target-cpu=native` on current x86-64; every aarch64),
+/// else `a * b + c` with its two roundings.
+#[inline(always)]
+#[allow(dead_code)]
+fn fma(a: f64, b: f64, c: f64) -> f64 {
+    #[cfg(any(target_feature = "fma", target_arch = "aarch64"))] { a.mul_add(b, c) }
+    #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))] { a * b + c }
 }

@@ -236,7 +236,7 @@ fn operation_estimate_is_the_emitted_count() {
 /// time is measured.
 #[test]
 fn a_10_joint_chain_stays_within_its_size_and_operation_bounds() {
-    const FILE_BYTES: usize = 800_000;
+    const FILE_BYTES: usize = 1_000_000;
     const RICCATI_RHS_OPS: usize = 22_000;
     let text = xtask::bench::spatial_chain_model(10);
     let module = riccati_core::generate_from_file(&text).unwrap().remove(0);

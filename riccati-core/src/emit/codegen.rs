@@ -12,7 +12,7 @@
 
 use std::collections::{HashMap, HashSet};
 
-use proc_macro2::{Ident, Literal, Span, TokenStream};
+use proc_macro2::{Delimiter, Ident, Literal, Span, TokenStream, TokenTree};
 use quote::{format_ident, quote};
 
 use crate::expr::{Ctx, Id, Node, Sym};
@@ -114,6 +114,68 @@ struct Emitter<'a> {
     bound: HashMap<Id, TokenStream>,
     ops: OpCount,
     libm: bool,
+    /// Sums fold their products into the module's `fma(a, b, acc)`
+    /// (std modules; see [`fma_helper`]).
+    fma: bool,
+    /// `let`s that the expression being emitted reads (the first links of
+    /// long fused chains), to be placed before its own statement.
+    stmts: TokenStream,
+    /// Fused chains cut into `let`s so far (names `t{k}_f`).
+    chains: usize,
+}
+
+/// Fused terms nested in one expression at most; a longer chain continues
+/// in a `let` (`let tK_f = ..; let tK_f = fma(.., tK_f);`), which keeps the
+/// source flat (prettyplease indents every nested call) at no cost.
+const FMA_NESTING: usize = 3;
+
+/// The helper every std module defines: `a·b + c` in one rounding where the
+/// target has fused multiply-add, else exactly `a * b + c`, the expression
+/// the plain emitter writes (so a build without FMA computes the same bits).
+pub fn fma_helper() -> TokenStream {
+    quote! {
+        /// `a·b + c`: one fused multiply-add (`f64::mul_add`) where the target
+        /// has FMA (`-C target-cpu=native` on current x86-64; every aarch64),
+        /// else `a * b + c` with its two roundings.
+        #[inline(always)]
+        #[allow(dead_code)]
+        fn fma(a: f64, b: f64, c: f64) -> f64 {
+            #[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
+            {
+                a.mul_add(b, c)
+            }
+            #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))]
+            {
+                a * b + c
+            }
+        }
+    }
+}
+
+/// `ts` (a product at `Prec::Prod`) as `(lhs, rhs)` split at its last
+/// top-level `*`, so that `lhs * rhs` is `ts` with the same evaluation
+/// order; `None` when its last operator is a division or it is no product.
+fn split_product(ts: &TokenStream) -> Option<(TokenStream, TokenStream)> {
+    let toks: Vec<TokenTree> = ts.clone().into_iter().collect();
+    let pos = toks
+        .iter()
+        .rposition(|t| matches!(t, TokenTree::Punct(p) if matches!(p.as_char(), '*' | '/')))?;
+    match &toks[pos] {
+        TokenTree::Punct(p) if p.as_char() == '*' && pos > 0 => Some((
+            unparen(toks[..pos].iter().cloned().collect()),
+            unparen(toks[pos + 1..].iter().cloned().collect()),
+        )),
+        _ => None,
+    }
+}
+
+/// `ts` without the parentheses around all of it (a call's argument needs none).
+fn unparen(ts: TokenStream) -> TokenStream {
+    let mut it = ts.clone().into_iter();
+    match (it.next(), it.next()) {
+        (Some(TokenTree::Group(g)), None) if g.delimiter() == Delimiter::Parenthesis => g.stream(),
+        _ => ts,
+    }
 }
 
 /// A non-negative `f64` literal (unsuffixed; the context types it).
@@ -232,6 +294,9 @@ impl Emitter<'_> {
             let lead = parts.remove(k);
             parts.insert(0, lead);
         }
+        if self.fma && parts.len() >= 2 {
+            return self.fused_sum(&parts);
+        }
         let mut out = TokenStream::new();
         for (i, (neg, body)) in parts.iter().enumerate() {
             if i == 0 {
@@ -259,6 +324,66 @@ impl Emitter<'_> {
             Prec::Sum
         };
         (out, prec)
+    }
+
+    /// The sum of `parts` (lead first, as [`Emitter::emit_sum`] orders them)
+    /// evaluated in the same order, each product `l * r` after the lead
+    /// folded in as `fma(±l, r, acc)` (and a leading product followed by a
+    /// plain term as `fma(l, r, ±term)`). Without FMA every call is
+    /// `l * r + acc`, bit for bit the plain sum; the operation count is the
+    /// plain sum's.
+    fn fused_sum(&mut self, parts: &[(bool, TokenStream)]) -> (TokenStream, Prec) {
+        let (neg0, b0) = &parts[0];
+        let mut rest = &parts[1..];
+        let mut depth = 0;
+        let mut prec = Prec::Sum;
+        let mut acc = match (split_product(b0), split_product(&parts[1].1)) {
+            (Some((l, r)), None) if !neg0 => {
+                self.ops.add += 1;
+                let (neg1, b1) = &parts[1];
+                rest = &parts[2..];
+                depth = 1;
+                prec = Prec::Atom;
+                let c = if *neg1 {
+                    quote!(-#b1)
+                } else {
+                    unparen(b1.clone())
+                };
+                quote!(fma(#l, #r, #c))
+            }
+            _ if *neg0 => {
+                self.ops.neg += 1;
+                quote!(-#b0)
+            }
+            _ => unparen(b0.clone()),
+        };
+        for (neg, b) in rest {
+            self.ops.add += 1;
+            match split_product(b) {
+                Some((l, r)) => {
+                    if depth == FMA_NESTING {
+                        let name = format_ident!("t{}_f", self.chains);
+                        self.chains += 1;
+                        self.stmts.extend(quote!(let #name = #acc;));
+                        acc = quote!(#name);
+                        depth = 0;
+                    }
+                    let l = if *neg { quote!(-#l) } else { l };
+                    acc = quote!(fma(#l, #r, #acc));
+                    depth += 1;
+                    prec = Prec::Atom;
+                }
+                None => {
+                    acc = if *neg {
+                        quote!(#acc - #b)
+                    } else {
+                        quote!(#acc + #b)
+                    };
+                    prec = Prec::Sum;
+                }
+            }
+        }
+        (acc, prec)
     }
 
     /// `b^k` for `k ≥ 1`, as a product chain (or `powi` beyond 4).
@@ -362,6 +487,9 @@ fn emit_body(
         bound: pre.clone(),
         ops: OpCount::default(),
         libm,
+        fma: !libm,
+        stmts: TokenStream::new(),
+        chains: 0,
     };
     let mut lets = TokenStream::new();
     // Inputs bound as locals, in symbol order.
@@ -397,10 +525,12 @@ fn emit_body(
     {
         let (e, _) = em.emit(id);
         let name = format_ident!("t{}", temps);
+        lets.extend(std::mem::take(&mut em.stmts));
         lets.extend(quote!(let #name = #e;));
         em.bound.insert(id, quote!(#name));
     }
     let outs = outputs.iter().map(|&o| em.emit(o).0).collect();
+    lets.extend(std::mem::take(&mut em.stmts));
     if reads_pre {
         used_args.push("w");
     }

@@ -550,8 +550,7 @@ fn module_items(model: &Model, nr: usize, fn_tokens: &[&TokenStream]) -> TokenSt
     let joint_name_lits = model.joint_names.iter().map(|n| Literal::string(n));
     let pack_doc = format!(" Packs a symmetric matrix: {}.", s_order(ns));
     let (dof, ns_lit, nr_lit) = (idx(n), idx(ns), idx(nr));
-    let zero = lit(0.0);
-    let _ = &zero;
+    let fma = (!model.libm).then(codegen::fma_helper);
 
     quote! {
         /// Degrees of freedom (joints).
@@ -603,6 +602,8 @@ fn module_items(model: &Model, nr: usize, fn_tokens: &[&TokenStream]) -> TokenSt
         pub fn unpack(s: &[f64; RICCATI]) -> [[f64; STATE]; STATE] {
             [#(#unpack_rows),*]
         }
+
+        #fma
     }
 }
 

@@ -21,7 +21,7 @@ const RUST_KEYWORDS: &[&str] = &[
 /// Names the generated code uses itself.
 const RESERVED: &[&str] = &[
     "p", "q", "dq", "x", "x_ref", "s", "u", "v", "w", "q_weight", "r_weight", "core", "std", "DOF",
-    "STATE", "RICCATI", "Params", "libm",
+    "STATE", "RICCATI", "Params", "libm", "fma",
 ];
 
 pub(super) fn reserved_reason(name: &str) -> Option<String> {
