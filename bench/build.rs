@@ -55,6 +55,11 @@ fn main() {
     }
     let mut build = cc::Build::new();
     build.opt_level(3).warnings(false);
+    // The native flag set of `cargo xtask bench` (with RUSTFLAGS="-C target-cpu=native").
+    println!("cargo:rerun-if-env-changed=BENCH_NATIVE");
+    if std::env::var_os("BENCH_NATIVE").is_some() {
+        build.flag("-march=native");
+    }
     for (name, dof, jac, funcs, pinbin) in &names {
         let rs = dir.join("rust").join(format!("{name}.rs"));
         println!("cargo:rerun-if-changed={}", rs.display());

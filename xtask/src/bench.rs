@@ -7,9 +7,12 @@
 //! target/bench/models, generates each into target/bench/rust (timed),
 //! exports it for CasADi, has `tests/casadi/codegen.py` generate C, and
 //! times a release compile of each generated module with rustc. Then the
-//! `bench` crate, built in release, times every function (see its docs).
-//! The report goes to target/bench/report.md and results.json, and is
-//! committed as docs/benchmarks.md.
+//! `bench` crate, built in release, times every function (see its docs),
+//! twice: with the baseline flags, and with `-C target-cpu=native` and gcc
+//! `-march=native` (where the generated `fma` helper fuses and gcc contracts
+//! CasADi's C), in target/bench-native. The report goes to
+//! target/bench/report.md and results.json, and is committed as
+//! docs/benchmarks.md.
 
 use std::fmt::Write as _;
 use std::fs;
@@ -514,18 +517,9 @@ pub fn bench() -> Result<(), TaskError> {
         "bench-prepare",
         "preparing the benchmark models failed".to_string(),
     )?;
-    let out = crate::cargo_command()
-        .args(["run", "--quiet", "--release", "--package", "bench"])
-        .output()
-        .map_err(|e| TaskError::Other(format!("bench: {e}")))?;
-    if !out.status.success() {
-        return Err(TaskError::Other(format!(
-            "the benchmark failed:\n{}",
-            String::from_utf8_lossy(&out.stderr)
-        )));
-    }
+    let results = run_bench_crate(false)?;
+    let native = run_bench_crate(true)?;
     let dir = root.join("target/bench");
-    let results = String::from_utf8_lossy(&out.stdout).to_string();
     let prepare = io(fs::read_to_string(dir.join("prepare.jsonl")), &dir)?;
     let casadi = io(
         fs::read_to_string(dir.join("casadi_instructions.txt")),
@@ -533,9 +527,27 @@ pub fn bench() -> Result<(), TaskError> {
     )?;
     let mut md = String::new();
     let mut misses = Vec::new();
-    timing_table(&mut md, &mut misses, &results, &prepare, &casadi);
+    let _ = writeln!(
+        md,
+        "# Benchmark: generated Rust vs dense nalgebra vs CasADi C\n"
+    );
+    let _ = writeln!(
+        md,
+        "Machine: {}. Median ns per call over 31 interleaved rounds of ≈ 5 ms batches per variant (after 0.2 s warm-up each); ratios are medians of the per-round ratios. One run.\n",
+        machine()
+    );
+    let _ = writeln!(
+        md,
+        "Baseline flags (what `cargo build --release` and `cc` give: x86-64 without FMA): rustc opt-level 3, gcc -O3.\n"
+    );
+    timing_table(&mut md, &mut misses, &results, &prepare, &casadi, "");
     let pinocchio = fs::read_to_string(dir.join("pinocchio.txt")).unwrap_or_default();
     pinocchio_table(&mut md, &mut misses, &results, &pinocchio);
+    let _ = writeln!(
+        md,
+        "\n## Native flags\n\n`RUSTFLAGS=\"-C target-cpu=native\"` against gcc `-O3 -march=native`, which contracts CasADi's a·b + c into FMA; the generated modules' `fma` helper becomes `f64::mul_add`. Pinocchio and nalgebra are as above but rebuilt for this CPU.\n"
+    );
+    timing_table(&mut md, &mut misses, &native, &prepare, &casadi, "native: ");
     generation_table(&mut md, &mut misses, &prepare);
     let _ = writeln!(md, "\n## Targets\n");
     if misses.is_empty() {
@@ -563,24 +575,43 @@ pub fn bench() -> Result<(), TaskError> {
     Ok(())
 }
 
+/// The bench crate's results (JSON lines), built with the baseline flags
+/// or, when `native`, with `-C target-cpu=native` and gcc `-march=native`
+/// (in its own target directory, so neither build invalidates the other).
+fn run_bench_crate(native: bool) -> Result<String, TaskError> {
+    let mut cmd = crate::cargo_command();
+    cmd.args(["run", "--quiet", "--release", "--package", "bench"]);
+    if native {
+        cmd.env("RUSTFLAGS", "-C target-cpu=native")
+            .env("BENCH_NATIVE", "1")
+            .env(
+                "CARGO_TARGET_DIR",
+                workspace_root().join("target/bench-native"),
+            );
+    }
+    let out = cmd
+        .output()
+        .map_err(|e| TaskError::Other(format!("bench: {e}")))?;
+    if !out.status.success() {
+        return Err(TaskError::Other(format!(
+            "the benchmark failed{}:\n{}",
+            if native { " (native flags)" } else { "" },
+            String::from_utf8_lossy(&out.stderr)
+        )));
+    }
+    Ok(String::from_utf8_lossy(&out.stdout).to_string())
+}
+
 /// The per-function table: ours, nalgebra, CasADi's C, their ratios, and
-/// the targets each ratio misses.
+/// the targets each ratio misses (prefixed with `flags` in the list).
 fn timing_table(
     md: &mut String,
     misses: &mut Vec<String>,
     results: &str,
     prepare: &str,
     casadi: &str,
+    flags: &str,
 ) {
-    let _ = writeln!(
-        *md,
-        "# Benchmark: generated Rust vs dense nalgebra vs CasADi C\n"
-    );
-    let _ = writeln!(
-        *md,
-        "Machine: {}. Median ns per call over 31 interleaved rounds of ≈ 5 ms batches per variant (after 0.2 s warm-up each); ratios are medians of the per-round ratios. One run.\n",
-        machine()
-    );
     let _ = writeln!(
         *md,
         "| model | function | ours ns | nalgebra ns | CasADi C ns | ours/CasADi | ours/nalgebra | our ops | CasADi instr. (arith.) |"
@@ -621,15 +652,21 @@ fn timing_table(
             nal.map_or("—".into(), |v| format!("{v:.1}")),
             rn.map_or("—".into(), |v| format!("{v:.3}"))
         );
-        if f == "riccati_rhs" && (m == "cylindrical" || m.starts_with("nlink")) {
-            let target_n = if m == "cylindrical" { 0.1 } else { 0.3 };
+        if f == "riccati_rhs" {
             if rc > 0.6 {
-                misses.push(format!("{m} riccati_rhs: ours/CasADi = {rc:.2} > 0.6"));
+                misses.push(format!(
+                    "{flags}{m} riccati_rhs: ours/CasADi = {rc:.2} > 0.6"
+                ));
             }
-            if let Some(r) = rn {
-                if r > target_n {
+            let target_n = match m {
+                "cylindrical" => Some(0.1),
+                _ if m.starts_with("nlink") => Some(0.3),
+                _ => None,
+            };
+            if let (Some(r), Some(t)) = (rn, target_n) {
+                if r > t {
                     misses.push(format!(
-                        "{m} riccati_rhs: ours/nalgebra = {r:.3} > {target_n}"
+                        "{flags}{m} riccati_rhs: ours/nalgebra = {r:.3} > {t}"
                     ));
                 }
             }
