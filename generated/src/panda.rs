@@ -292,480 +292,410 @@ impl Default for Params {
 }
 /// M(q) of eq. 1 (symmetric positive definite, Property 1), derived from the kinematics: Σₖ mₖ Jvₖᵀ Jvₖ + Jωₖᵀ Iₖ Jωₖ with the Jacobians of link k in its own frame.
 pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
-    let q1 = q[0];
     let q2 = q[1];
     let q3 = q[2];
     let q4 = q[3];
     let q5 = q[4];
     let q6 = q[5];
     let q7 = q[6];
-    let t0 = q1.sin();
-    let t1 = q2.cos();
-    let t2 = q2.sin();
-    let t3 = q3.cos();
-    let t4 = q3.sin();
-    let t5 = q4.cos();
-    let t6 = q4.sin();
-    let t7 = q5.cos();
-    let t8 = q5.sin();
-    let t9 = q6.cos();
-    let t10 = q6.sin();
-    let t11 = q7.cos();
-    let t12 = q7.sin();
-    let t13 = q1.cos();
-    let t14 = -t0;
-    let t15 = t0;
-    let t16 = t1 * t13;
-    let t17 = -t2 * t13;
-    let t18 = t1 * t15;
-    let t19 = -t2 * t15;
-    let t20 = -t2;
-    let t21 = -t1;
-    let t22 = fma(t4, t14, t3 * t16);
-    let t23 = fma(-t4, t16, t3 * t14);
-    let t24 = -t17;
-    let t25 = p.o3y * t17;
-    let t26 = fma(t4, t13, t3 * t18);
-    let t27 = fma(-t4, t18, t3 * t13);
-    let t28 = -t19;
-    let t29 = p.o3y * t19;
-    let t30 = t3 * t20;
-    let t31 = -t4 * t20;
-    let t32 = -t21;
-    let t33 = fma(p.o3y, t21, p.o1z);
-    let t34 = fma(t6, t24, t5 * t22);
-    let t35 = fma(-t6, t22, t5 * t24);
-    let t36 = -t23;
-    let t37 = fma(p.o4x, t22, t25);
-    let t38 = fma(t6, t28, t5 * t26);
-    let t39 = fma(-t6, t26, t5 * t28);
-    let t40 = -t27;
-    let t41 = fma(p.o4x, t26, t29);
-    let t42 = fma(t6, t32, t5 * t30);
-    let t43 = fma(-t6, t30, t5 * t32);
-    let t44 = -t31;
-    let t45 = fma(p.o4x, t30, t33);
-    let t46 = fma(-t8, t36, t7 * t34);
-    let t47 = fma(-t7, t36, -t8 * t34);
-    let t48 = fma(p.o5y, t35, fma(p.o5x, t34, t37));
-    let t49 = fma(-t8, t40, t7 * t38);
-    let t50 = fma(-t7, t40, -t8 * t38);
-    let t51 = fma(p.o5y, t39, fma(p.o5x, t38, t41));
-    let t52 = fma(-t8, t44, t7 * t42);
-    let t53 = fma(-t7, t44, -t8 * t42);
-    let t54 = fma(p.o5y, t43, fma(p.o5x, t42, t45));
-    let t55 = fma(t10, t35, t9 * t46);
-    let t56 = fma(-t10, t46, t9 * t35);
-    let t57 = -t47;
-    let t58 = fma(t10, t39, t9 * t49);
-    let t59 = fma(-t10, t49, t9 * t39);
-    let t60 = -t50;
-    let t61 = fma(t10, t43, t9 * t52);
-    let t62 = fma(-t10, t52, t9 * t43);
-    let t63 = -t53;
-    let t64 = fma(t12, t57, t11 * t55);
-    let t65 = fma(-t12, t55, t11 * t57);
-    let t66 = -t56;
-    let t67 = fma(p.o7x, t55, t48);
-    let t68 = fma(t12, t60, t11 * t58);
-    let t69 = fma(-t12, t58, t11 * t60);
-    let t70 = -t59;
-    let t71 = fma(p.o7x, t58, t51);
-    let t72 = fma(t12, t63, t11 * t61);
-    let t73 = fma(-t12, t61, t11 * t63);
-    let t74 = -t62;
-    let t75 = fma(p.o7x, t61, t54);
-    let t76 = fma(
-        t12,
+    let t0 = q2.cos();
+    let t1 = q3.cos();
+    let t2 = q3.sin();
+    let t3 = q4.cos();
+    let t4 = q4.sin();
+    let t5 = q5.cos();
+    let t6 = q5.sin();
+    let t7 = q6.cos();
+    let t8 = q6.sin();
+    let t9 = q7.cos();
+    let t10 = q7.sin();
+    let t11 = t0;
+    let t12 = -q2.sin();
+    let t13 = -t0;
+    let t14 = t1 * t11;
+    let t15 = -t2 * t11;
+    let t16 = -t12;
+    let t17 = p.o3y * t12;
+    let t18 = t2;
+    let t19 = t1;
+    let t20 = t1 * t12;
+    let t21 = -t2 * t12;
+    let t22 = -t13;
+    let t23 = p.o3y * t13;
+    let t24 = fma(t4, t16, t3 * t14);
+    let t25 = fma(-t4, t14, t3 * t16);
+    let t26 = -t15;
+    let t27 = fma(p.o4x, t14, t17);
+    let t28 = t3 * t18;
+    let t29 = -t4 * t18;
+    let t30 = -t19;
+    let t31 = p.o4x * t18;
+    let t32 = fma(t4, t22, t3 * t20);
+    let t33 = fma(-t4, t20, t3 * t22);
+    let t34 = -t21;
+    let t35 = fma(p.o4x, t20, t23);
+    let t36 = fma(-t6, t26, t5 * t24);
+    let t37 = fma(-t5, t26, -t6 * t24);
+    let t38 = fma(p.o5y, t25, fma(p.o5x, t24, t27));
+    let t39 = fma(-t6, t30, t5 * t28);
+    let t40 = fma(-t5, t30, -t6 * t28);
+    let t41 = fma(p.o5y, t29, fma(p.o5x, t28, t31));
+    let t42 = fma(-t6, t34, t5 * t32);
+    let t43 = fma(-t5, t34, -t6 * t32);
+    let t44 = fma(p.o5y, t33, fma(p.o5x, t32, t35));
+    let t45 = fma(t8, t25, t7 * t36);
+    let t46 = fma(-t8, t36, t7 * t25);
+    let t47 = -t37;
+    let t48 = fma(t8, t29, t7 * t39);
+    let t49 = fma(-t8, t39, t7 * t29);
+    let t50 = -t40;
+    let t51 = fma(t8, t33, t7 * t42);
+    let t52 = fma(-t8, t42, t7 * t33);
+    let t53 = -t43;
+    let t54 = fma(t10, t47, t9 * t45);
+    let t55 = fma(-t10, t45, t9 * t47);
+    let t56 = -t46;
+    let t57 = fma(p.o7x, t45, t38);
+    let t58 = fma(t10, t50, t9 * t48);
+    let t59 = fma(-t10, t48, t9 * t50);
+    let t60 = -t49;
+    let t61 = fma(p.o7x, t48, t41);
+    let t62 = fma(t10, t53, t9 * t51);
+    let t63 = fma(-t10, t51, t9 * t53);
+    let t64 = -t52;
+    let t65 = fma(p.o7x, t51, t44);
+    let t66 = fma(
+        t10,
         fma(-p.m7 * p.c7x, p.c7z, p.i7xz),
-        t11 * fma(-p.m7 * p.c7y, p.c7z, p.i7yz),
+        t9 * fma(-p.m7 * p.c7y, p.c7z, p.i7yz),
     );
-    let t77 = fma(p.c1y, t14, p.c1x * t13);
-    let t78 = fma(p.c1y, t13, p.c1x * t15);
-    let t79 = p.o1z + p.c1z;
-    let t80 = -p.o1z * t13;
-    let t81 = p.o1z * t14;
-    let t82 = fma(p.c2z, t14, fma(p.c2y, t17, p.c2x * t16));
-    let t83 = fma(p.c2z, t13, fma(p.c2y, t19, p.c2x * t18));
-    let t84 = fma(p.c2y, t21, fma(p.c2x, t20, p.o1z));
-    let t85 = fma(p.i2xz, t14, fma(p.i2xy, t17, p.i2xx * t16));
-    let t86 = fma(p.i2yz, t14, fma(p.i2yy, t17, p.i2xy * t16));
-    let t87 = fma(p.i2zz, t14, fma(p.i2yz, t17, p.i2xz * t16));
-    let t88 = fma(p.i2xz, t13, fma(p.i2xy, t19, p.i2xx * t18));
-    let t89 = fma(p.i2yz, t13, fma(p.i2yy, t19, p.i2xy * t18));
-    let t90 = p.m2 * t82;
-    let t91 = p.m2 * t83;
-    let t92 = p.m2 * t84;
-    let t93 = p.m2 * fma(t84, t84, fma(t83, t83, t82 * t82));
-    let t94 = fma(-t28, t33, t29 * t32);
-    let t95 = fma(-t25, t32, t24 * t33);
-    let t96 = fma(-t24, t29, t25 * t28);
-    let t97 = fma(p.c3z, t24, fma(p.c3y, t23, fma(p.c3x, t22, t25)));
-    let t98 = fma(p.c3z, t28, fma(p.c3y, t27, fma(p.c3x, t26, t29)));
-    let t99 = fma(p.c3z, t32, fma(p.c3y, t31, fma(p.c3x, t30, t33)));
-    let t100 = fma(p.i3xz, t24, fma(p.i3xy, t23, p.i3xx * t22));
-    let t101 = fma(p.i3yz, t24, fma(p.i3yy, t23, p.i3xy * t22));
-    let t102 = fma(p.i3zz, t24, fma(p.i3yz, t23, p.i3xz * t22));
-    let t103 = fma(p.i3xz, t28, fma(p.i3xy, t27, p.i3xx * t26));
-    let t104 = fma(p.i3yz, t28, fma(p.i3yy, t27, p.i3xy * t26));
-    let t105 = fma(p.i3zz, t28, fma(p.i3yz, t27, p.i3xz * t26));
-    let t106 = p.m3 * t97;
-    let t107 = p.m3 * t98;
-    let t108 = p.m3 * t99;
-    let t109 = p.m3 * fma(t99, t99, fma(t98, t98, t97 * t97));
-    let t110 = fma(-t40, t45, t41 * t44);
-    let t111 = fma(-t37, t44, t36 * t45);
-    let t112 = fma(-t36, t41, t37 * t40);
-    let t113 = fma(p.c4z, t36, fma(p.c4y, t35, fma(p.c4x, t34, t37)));
-    let t114 = fma(p.c4z, t40, fma(p.c4y, t39, fma(p.c4x, t38, t41)));
-    let t115 = fma(p.c4z, t44, fma(p.c4y, t43, fma(p.c4x, t42, t45)));
-    let t116 = fma(p.i4xz, t36, fma(p.i4xy, t35, p.i4xx * t34));
-    let t117 = fma(p.i4yz, t36, fma(p.i4yy, t35, p.i4xy * t34));
-    let t118 = fma(p.i4zz, t36, fma(p.i4yz, t35, p.i4xz * t34));
-    let t119 = fma(p.i4xz, t40, fma(p.i4xy, t39, p.i4xx * t38));
-    let t120 = fma(p.i4yz, t40, fma(p.i4yy, t39, p.i4xy * t38));
-    let t121 = fma(p.i4zz, t40, fma(p.i4yz, t39, p.i4xz * t38));
-    let t122 = p.m4 * t113;
-    let t123 = p.m4 * t114;
-    let t124 = p.m4 * t115;
-    let t125 = p.m4 * fma(t115, t115, fma(t114, t114, t113 * t113));
-    let t126 = fma(-t39, t54, t43 * t51);
-    let t127 = fma(-t43, t48, t35 * t54);
-    let t128 = fma(-t35, t51, t39 * t48);
-    let t129 = fma(p.c5z, t35, fma(p.c5y, t47, fma(p.c5x, t46, t48)));
-    let t130 = fma(p.c5z, t39, fma(p.c5y, t50, fma(p.c5x, t49, t51)));
-    let t131 = fma(p.c5z, t43, fma(p.c5y, t53, fma(p.c5x, t52, t54)));
-    let t132 = fma(p.i5xz, t35, fma(p.i5xy, t47, p.i5xx * t46));
-    let t133 = fma(p.i5yz, t35, fma(p.i5yy, t47, p.i5xy * t46));
-    let t134 = fma(p.i5zz, t35, fma(p.i5yz, t47, p.i5xz * t46));
-    let t135 = fma(p.i5xz, t39, fma(p.i5xy, t50, p.i5xx * t49));
-    let t136 = fma(p.i5yz, t39, fma(p.i5yy, t50, p.i5xy * t49));
-    let t137 = fma(p.i5zz, t39, fma(p.i5yz, t50, p.i5xz * t49));
-    let t138 = p.m5 * t129;
-    let t139 = p.m5 * t130;
-    let t140 = p.m5 * t131;
-    let t141 = p.m5 * fma(t131, t131, fma(t130, t130, t129 * t129));
-    let t142 = fma(-t54, t60, t51 * t63);
-    let t143 = fma(-t48, t63, t54 * t57);
-    let t144 = fma(-t51, t57, t48 * t60);
-    let t145 = fma(p.c6z, t57, fma(p.c6y, t56, fma(p.c6x, t55, t48)));
-    let t146 = fma(p.c6z, t60, fma(p.c6y, t59, fma(p.c6x, t58, t51)));
-    let t147 = fma(p.c6z, t63, fma(p.c6y, t62, fma(p.c6x, t61, t54)));
-    let t148 = fma(p.i6xz, t57, fma(p.i6xy, t56, p.i6xx * t55));
-    let t149 = fma(p.i6yz, t57, fma(p.i6yy, t56, p.i6xy * t55));
-    let t150 = fma(p.i6zz, t57, fma(p.i6yz, t56, p.i6xz * t55));
-    let t151 = fma(p.i6xz, t60, fma(p.i6xy, t59, p.i6xx * t58));
-    let t152 = fma(p.i6yz, t60, fma(p.i6yy, t59, p.i6xy * t58));
-    let t153 = fma(p.i6zz, t60, fma(p.i6yz, t59, p.i6xz * t58));
-    let t154 = p.m6 * t145;
-    let t155 = p.m6 * t146;
-    let t156 = p.m6 * t147;
-    let t157 = p.m6 * fma(t147, t147, fma(t146, t146, t145 * t145));
-    let t158 = fma(-t70, t75, t71 * t74);
-    let t159 = fma(-t67, t74, t66 * t75);
-    let t160 = fma(-t66, t71, t67 * t70);
-    let t161 = fma(p.c7z, t66, fma(p.c7y, t65, fma(p.c7x, t64, t67)));
-    let t162 = fma(p.c7z, t70, fma(p.c7y, t69, fma(p.c7x, t68, t71)));
-    let t163 = fma(p.c7z, t74, fma(p.c7y, t73, fma(p.c7x, t72, t75)));
-    let t164 = fma(p.i7xz, t66, fma(p.i7xy, t65, p.i7xx * t64));
-    let t165 = fma(p.i7yz, t66, fma(p.i7yy, t65, p.i7xy * t64));
-    let t166 = fma(p.i7zz, t66, fma(p.i7yz, t65, p.i7xz * t64));
-    let t167 = fma(p.i7xz, t70, fma(p.i7xy, t69, p.i7xx * t68));
-    let t168 = fma(p.i7yz, t70, fma(p.i7yy, t69, p.i7xy * t68));
-    let t169 = fma(p.i7zz, t70, fma(p.i7yz, t69, p.i7xz * t68));
-    let t170 = p.m7 * t161;
-    let t171 = p.m7 * t162;
-    let t172 = p.m7 * t163;
-    let t173 = p.m7 * fma(t163, t163, fma(t162, t162, t161 * t161));
-    let t174 = fma(-t161, t170, fma(t66, t166, fma(t65, t165, t64 * t164))) + t173;
-    let t175 = fma(-t162, t170, fma(t70, t166, fma(t69, t165, t68 * t164)));
-    let t176 = fma(-t163, t170, fma(t74, t166, fma(t73, t165, t72 * t164)));
-    let t177 = fma(-t162, t171, fma(t70, t169, fma(t69, t168, t68 * t167)) + t173);
-    let t178 = fma(-t163, t171, fma(t74, t169, fma(t73, t168, t72 * t167)));
-    let t179 = fma(
-        -t163,
-        t172,
+    let t67 = fma(p.c2y, t12, p.c2x * t11);
+    let t68 = fma(p.c2y, t13, p.c2x * t12);
+    let t69 = p.m2 * p.c2z;
+    let t70 = p.m2 * fma(t68, t68, fma(t67, t67, p.c2z * p.c2z));
+    let t71 = fma(-t17, t22, t16 * t23);
+    let t72 = fma(p.c3z, t16, fma(p.c3y, t15, fma(p.c3x, t14, t17)));
+    let t73 = fma(p.c3y, t19, p.c3x * t18);
+    let t74 = fma(p.c3z, t22, fma(p.c3y, t21, fma(p.c3x, t20, t23)));
+    let t75 = fma(p.i3xz, t16, fma(p.i3xy, t15, p.i3xx * t14));
+    let t76 = fma(p.i3yz, t16, fma(p.i3yy, t15, p.i3xy * t14));
+    let t77 = fma(p.i3zz, t16, fma(p.i3yz, t15, p.i3xz * t14));
+    let t78 = fma(p.i3xy, t19, p.i3xx * t18);
+    let t79 = fma(p.i3yy, t19, p.i3xy * t18);
+    let t80 = p.m3 * t72;
+    let t81 = p.m3 * t73;
+    let t82 = p.m3 * t74;
+    let t83 = p.m3 * fma(t74, t74, fma(t73, t73, t72 * t72));
+    let t84 = fma(-t30, t35, t31 * t34);
+    let t85 = fma(-t27, t34, t26 * t35);
+    let t86 = fma(-t26, t31, t27 * t30);
+    let t87 = fma(p.c4z, t26, fma(p.c4y, t25, fma(p.c4x, t24, t27)));
+    let t88 = fma(p.c4z, t30, fma(p.c4y, t29, fma(p.c4x, t28, t31)));
+    let t89 = fma(p.c4z, t34, fma(p.c4y, t33, fma(p.c4x, t32, t35)));
+    let t90 = fma(p.i4xz, t26, fma(p.i4xy, t25, p.i4xx * t24));
+    let t91 = fma(p.i4yz, t26, fma(p.i4yy, t25, p.i4xy * t24));
+    let t92 = fma(p.i4zz, t26, fma(p.i4yz, t25, p.i4xz * t24));
+    let t93 = fma(p.i4xz, t30, fma(p.i4xy, t29, p.i4xx * t28));
+    let t94 = fma(p.i4yz, t30, fma(p.i4yy, t29, p.i4xy * t28));
+    let t95 = fma(p.i4zz, t30, fma(p.i4yz, t29, p.i4xz * t28));
+    let t96 = p.m4 * t87;
+    let t97 = p.m4 * t88;
+    let t98 = p.m4 * t89;
+    let t99 = p.m4 * fma(t89, t89, fma(t88, t88, t87 * t87));
+    let t100 = fma(-t29, t44, t33 * t41);
+    let t101 = fma(-t33, t38, t25 * t44);
+    let t102 = fma(-t25, t41, t29 * t38);
+    let t103 = fma(p.c5z, t25, fma(p.c5y, t37, fma(p.c5x, t36, t38)));
+    let t104 = fma(p.c5z, t29, fma(p.c5y, t40, fma(p.c5x, t39, t41)));
+    let t105 = fma(p.c5z, t33, fma(p.c5y, t43, fma(p.c5x, t42, t44)));
+    let t106 = fma(p.i5xz, t25, fma(p.i5xy, t37, p.i5xx * t36));
+    let t107 = fma(p.i5yz, t25, fma(p.i5yy, t37, p.i5xy * t36));
+    let t108 = fma(p.i5zz, t25, fma(p.i5yz, t37, p.i5xz * t36));
+    let t109 = fma(p.i5xz, t29, fma(p.i5xy, t40, p.i5xx * t39));
+    let t110 = fma(p.i5yz, t29, fma(p.i5yy, t40, p.i5xy * t39));
+    let t111 = fma(p.i5zz, t29, fma(p.i5yz, t40, p.i5xz * t39));
+    let t112 = p.m5 * t103;
+    let t113 = p.m5 * t104;
+    let t114 = p.m5 * t105;
+    let t115 = p.m5 * fma(t105, t105, fma(t104, t104, t103 * t103));
+    let t116 = fma(-t44, t50, t41 * t53);
+    let t117 = fma(-t38, t53, t44 * t47);
+    let t118 = fma(-t41, t47, t38 * t50);
+    let t119 = fma(p.c6z, t47, fma(p.c6y, t46, fma(p.c6x, t45, t38)));
+    let t120 = fma(p.c6z, t50, fma(p.c6y, t49, fma(p.c6x, t48, t41)));
+    let t121 = fma(p.c6z, t53, fma(p.c6y, t52, fma(p.c6x, t51, t44)));
+    let t122 = fma(p.i6xz, t47, fma(p.i6xy, t46, p.i6xx * t45));
+    let t123 = fma(p.i6yz, t47, fma(p.i6yy, t46, p.i6xy * t45));
+    let t124 = fma(p.i6zz, t47, fma(p.i6yz, t46, p.i6xz * t45));
+    let t125 = fma(p.i6xz, t50, fma(p.i6xy, t49, p.i6xx * t48));
+    let t126 = fma(p.i6yz, t50, fma(p.i6yy, t49, p.i6xy * t48));
+    let t127 = fma(p.i6zz, t50, fma(p.i6yz, t49, p.i6xz * t48));
+    let t128 = p.m6 * t119;
+    let t129 = p.m6 * t120;
+    let t130 = p.m6 * t121;
+    let t131 = p.m6 * fma(t121, t121, fma(t120, t120, t119 * t119));
+    let t132 = fma(-t60, t65, t61 * t64);
+    let t133 = fma(-t57, t64, t56 * t65);
+    let t134 = fma(-t56, t61, t57 * t60);
+    let t135 = fma(p.c7z, t56, fma(p.c7y, t55, fma(p.c7x, t54, t57)));
+    let t136 = fma(p.c7z, t60, fma(p.c7y, t59, fma(p.c7x, t58, t61)));
+    let t137 = fma(p.c7z, t64, fma(p.c7y, t63, fma(p.c7x, t62, t65)));
+    let t138 = fma(p.i7xz, t56, fma(p.i7xy, t55, p.i7xx * t54));
+    let t139 = fma(p.i7yz, t56, fma(p.i7yy, t55, p.i7xy * t54));
+    let t140 = fma(p.i7zz, t56, fma(p.i7yz, t55, p.i7xz * t54));
+    let t141 = fma(p.i7xz, t60, fma(p.i7xy, t59, p.i7xx * t58));
+    let t142 = fma(p.i7yz, t60, fma(p.i7yy, t59, p.i7xy * t58));
+    let t143 = fma(p.i7zz, t60, fma(p.i7yz, t59, p.i7xz * t58));
+    let t144 = p.m7 * t135;
+    let t145 = p.m7 * t136;
+    let t146 = p.m7 * t137;
+    let t147 = p.m7 * fma(t137, t137, fma(t136, t136, t135 * t135));
+    let t148 = fma(-t135, t144, fma(t56, t140, fma(t55, t139, t54 * t138))) + t147;
+    let t149 = fma(-t136, t144, fma(t60, t140, fma(t59, t139, t58 * t138)));
+    let t150 = fma(-t137, t144, fma(t64, t140, fma(t63, t139, t62 * t138)));
+    let t151 = fma(-t136, t145, fma(t60, t143, fma(t59, t142, t58 * t141)) + t147);
+    let t152 = fma(-t137, t145, fma(t64, t143, fma(t63, t142, t62 * t141)));
+    let t153 = fma(
+        -t137,
+        t146,
         fma(
-            t74,
-            fma(p.i7zz, t74, fma(p.i7yz, t73, p.i7xz * t72)),
+            t64,
+            fma(p.i7zz, t64, fma(p.i7yz, t63, p.i7xz * t62)),
             fma(
-                t73,
-                fma(p.i7yz, t74, fma(p.i7yy, t73, p.i7xy * t72)),
-                t72 * fma(p.i7xz, t74, fma(p.i7xy, t73, p.i7xx * t72)),
+                t63,
+                fma(p.i7yz, t64, fma(p.i7yy, t63, p.i7xy * t62)),
+                t62 * fma(p.i7xz, t64, fma(p.i7xy, t63, p.i7xx * t62)),
             ),
-        ) + t173,
+        ) + t147,
     );
-    let t0_f = fma(t160, t171, fma(t74, t176, fma(t70, t175, t66 * t174)));
-    let t180 = fma(-t159, t172, t0_f);
-    let t1_f = fma(t158, t172, fma(t74, t178, fma(t70, t177, t66 * t175)));
-    let t181 = fma(-t160, t170, t1_f);
-    let t2_f = fma(t159, t170, fma(t74, t179, fma(t70, t178, t66 * t176)));
-    let t182 = fma(-t158, t171, t2_f);
-    let t183 = fma(t70, t172, fma(-t74, t171, p.m7 * t158));
-    let t184 = fma(t74, t170, fma(-t66, t172, p.m7 * t159));
-    let t185 = fma(t66, t171, fma(-t70, t170, p.m7 * t160));
-    let t186 = p.m6 + p.m7;
-    let t187 = t154 + t170;
-    let t188 = t155 + t171;
-    let t189 = t156 + t172;
-    let t190 = fma(-t145, t154, fma(t57, t150, fma(t56, t149, t55 * t148))) + t157
-        + t174;
-    let t191 = fma(-t146, t154, fma(t60, t150, fma(t59, t149, t58 * t148))) + t175;
-    let t192 = fma(-t147, t154, fma(t63, t150, fma(t62, t149, t61 * t148))) + t176;
-    let t193 = fma(-t146, t155, fma(t60, t153, fma(t59, t152, t58 * t151)) + t157)
-        + t177;
-    let t194 = fma(-t147, t155, fma(t63, t153, fma(t62, t152, t61 * t151))) + t178;
-    let t195 = fma(
-        -t147,
-        t156,
+    let t0_f = fma(t134, t145, fma(t64, t150, fma(t60, t149, t56 * t148)));
+    let t154 = fma(-t133, t146, t0_f);
+    let t1_f = fma(t132, t146, fma(t64, t152, fma(t60, t151, t56 * t149)));
+    let t155 = fma(-t134, t144, t1_f);
+    let t2_f = fma(t133, t144, fma(t64, t153, fma(t60, t152, t56 * t150)));
+    let t156 = fma(-t132, t145, t2_f);
+    let t157 = fma(t60, t146, fma(-t64, t145, p.m7 * t132));
+    let t158 = fma(t64, t144, fma(-t56, t146, p.m7 * t133));
+    let t159 = fma(t56, t145, fma(-t60, t144, p.m7 * t134));
+    let t160 = p.m6 + p.m7;
+    let t161 = t128 + t144;
+    let t162 = t129 + t145;
+    let t163 = t130 + t146;
+    let t164 = fma(-t119, t128, fma(t47, t124, fma(t46, t123, t45 * t122))) + t131
+        + t148;
+    let t165 = fma(-t120, t128, fma(t50, t124, fma(t49, t123, t48 * t122))) + t149;
+    let t166 = fma(-t121, t128, fma(t53, t124, fma(t52, t123, t51 * t122))) + t150;
+    let t167 = fma(-t120, t129, fma(t50, t127, fma(t49, t126, t48 * t125)) + t131)
+        + t151;
+    let t168 = fma(-t121, t129, fma(t53, t127, fma(t52, t126, t51 * t125))) + t152;
+    let t169 = fma(
+        -t121,
+        t130,
         fma(
-            t63,
-            fma(p.i6zz, t63, fma(p.i6yz, t62, p.i6xz * t61)),
+            t53,
+            fma(p.i6zz, t53, fma(p.i6yz, t52, p.i6xz * t51)),
             fma(
-                t62,
-                fma(p.i6yz, t63, fma(p.i6yy, t62, p.i6xy * t61)),
-                t61 * fma(p.i6xz, t63, fma(p.i6xy, t62, p.i6xx * t61)),
+                t52,
+                fma(p.i6yz, t53, fma(p.i6yy, t52, p.i6xy * t51)),
+                t51 * fma(p.i6xz, t53, fma(p.i6xy, t52, p.i6xx * t51)),
             ),
-        ) + t157,
-    ) + t179;
-    let t3_f = fma(t144, t188, fma(t63, t192, fma(t60, t191, t57 * t190)));
-    let t196 = fma(-t143, t189, t3_f);
-    let t4_f = fma(t142, t189, fma(t63, t194, fma(t60, t193, t57 * t191)));
-    let t197 = fma(-t144, t187, t4_f);
-    let t5_f = fma(t143, t187, fma(t63, t195, fma(t60, t194, t57 * t192)));
-    let t198 = fma(-t142, t188, t5_f);
-    let t199 = fma(t60, t189, fma(-t63, t188, t142 * t186));
-    let t200 = fma(t63, t187, fma(-t57, t189, t143 * t186));
-    let t201 = fma(t57, t188, fma(-t60, t187, t144 * t186));
-    let t202 = p.m5 + t186;
-    let t203 = t138 + t187;
-    let t204 = t139 + t188;
-    let t205 = t140 + t189;
-    let t206 = fma(-t129, t138, fma(t35, t134, fma(t47, t133, t46 * t132))) + t141
-        + t190;
-    let t207 = fma(-t130, t138, fma(t39, t134, fma(t50, t133, t49 * t132))) + t191;
-    let t208 = fma(-t131, t138, fma(t43, t134, fma(t53, t133, t52 * t132))) + t192;
-    let t209 = fma(-t130, t139, fma(t39, t137, fma(t50, t136, t49 * t135)) + t141)
-        + t193;
-    let t210 = fma(-t131, t139, fma(t43, t137, fma(t53, t136, t52 * t135))) + t194;
-    let t211 = fma(
-        -t131,
-        t140,
+        ) + t131,
+    ) + t153;
+    let t3_f = fma(t118, t162, fma(t53, t166, fma(t50, t165, t47 * t164)));
+    let t170 = fma(-t117, t163, t3_f);
+    let t4_f = fma(t116, t163, fma(t53, t168, fma(t50, t167, t47 * t165)));
+    let t171 = fma(-t118, t161, t4_f);
+    let t5_f = fma(t117, t161, fma(t53, t169, fma(t50, t168, t47 * t166)));
+    let t172 = fma(-t116, t162, t5_f);
+    let t173 = fma(t50, t163, fma(-t53, t162, t116 * t160));
+    let t174 = fma(t53, t161, fma(-t47, t163, t117 * t160));
+    let t175 = fma(t47, t162, fma(-t50, t161, t118 * t160));
+    let t176 = p.m5 + t160;
+    let t177 = t112 + t161;
+    let t178 = t113 + t162;
+    let t179 = t114 + t163;
+    let t180 = fma(-t103, t112, fma(t25, t108, fma(t37, t107, t36 * t106))) + t115
+        + t164;
+    let t181 = fma(-t104, t112, fma(t29, t108, fma(t40, t107, t39 * t106))) + t165;
+    let t182 = fma(-t105, t112, fma(t33, t108, fma(t43, t107, t42 * t106))) + t166;
+    let t183 = fma(-t104, t113, fma(t29, t111, fma(t40, t110, t39 * t109)) + t115)
+        + t167;
+    let t184 = fma(-t105, t113, fma(t33, t111, fma(t43, t110, t42 * t109))) + t168;
+    let t185 = fma(
+        -t105,
+        t114,
         fma(
-            t43,
-            fma(p.i5zz, t43, fma(p.i5yz, t53, p.i5xz * t52)),
-            fma(
-                t53,
-                fma(p.i5yz, t43, fma(p.i5yy, t53, p.i5xy * t52)),
-                t52 * fma(p.i5xz, t43, fma(p.i5xy, t53, p.i5xx * t52)),
-            ),
-        ) + t141,
-    ) + t195;
-    let t6_f = fma(t128, t204, fma(t43, t208, fma(t39, t207, t35 * t206)));
-    let t212 = fma(-t127, t205, t6_f);
-    let t7_f = fma(t126, t205, fma(t43, t210, fma(t39, t209, t35 * t207)));
-    let t213 = fma(-t128, t203, t7_f);
-    let t8_f = fma(t127, t203, fma(t43, t211, fma(t39, t210, t35 * t208)));
-    let t214 = fma(-t126, t204, t8_f);
-    let t215 = fma(t39, t205, fma(-t43, t204, t126 * t202));
-    let t216 = fma(t43, t203, fma(-t35, t205, t127 * t202));
-    let t217 = fma(t35, t204, fma(-t39, t203, t128 * t202));
-    let t218 = p.m4 + t202;
-    let t219 = t122 + t203;
-    let t220 = t123 + t204;
-    let t221 = t124 + t205;
-    let t222 = fma(-t113, t122, fma(t36, t118, fma(t35, t117, t34 * t116))) + t125
-        + t206;
-    let t223 = fma(-t114, t122, fma(t40, t118, fma(t39, t117, t38 * t116))) + t207;
-    let t224 = fma(-t115, t122, fma(t44, t118, fma(t43, t117, t42 * t116))) + t208;
-    let t225 = fma(-t114, t123, fma(t40, t121, fma(t39, t120, t38 * t119)) + t125)
-        + t209;
-    let t226 = fma(-t115, t123, fma(t44, t121, fma(t43, t120, t42 * t119))) + t210;
-    let t227 = fma(
-        -t115,
-        t124,
-        fma(
-            t44,
-            fma(p.i4zz, t44, fma(p.i4yz, t43, p.i4xz * t42)),
+            t33,
+            fma(p.i5zz, t33, fma(p.i5yz, t43, p.i5xz * t42)),
             fma(
                 t43,
-                fma(p.i4yz, t44, fma(p.i4yy, t43, p.i4xy * t42)),
-                t42 * fma(p.i4xz, t44, fma(p.i4xy, t43, p.i4xx * t42)),
+                fma(p.i5yz, t33, fma(p.i5yy, t43, p.i5xy * t42)),
+                t42 * fma(p.i5xz, t33, fma(p.i5xy, t43, p.i5xx * t42)),
             ),
-        ) + t125,
-    ) + t211;
-    let t9_f = fma(t112, t220, fma(t44, t224, fma(t40, t223, t36 * t222)));
-    let t228 = fma(-t111, t221, t9_f);
-    let t10_f = fma(t110, t221, fma(t44, t226, fma(t40, t225, t36 * t223)));
-    let t229 = fma(-t112, t219, t10_f);
-    let t11_f = fma(t111, t219, fma(t44, t227, fma(t40, t226, t36 * t224)));
-    let t230 = fma(-t110, t220, t11_f);
-    let t231 = fma(t40, t221, fma(-t44, t220, t110 * t218));
-    let t232 = fma(t44, t219, fma(-t36, t221, t111 * t218));
-    let t233 = fma(t36, t220, fma(-t40, t219, t112 * t218));
-    let t234 = p.m3 + t218;
-    let t235 = t106 + t219;
-    let t236 = t107 + t220;
-    let t237 = t108 + t221;
-    let t238 = fma(-t97, t106, fma(t24, t102, fma(t23, t101, t22 * t100))) + t109 + t222;
-    let t239 = fma(-t98, t106, fma(t28, t102, fma(t27, t101, t26 * t100))) + t223;
-    let t240 = fma(-t99, t106, fma(t32, t102, fma(t31, t101, t30 * t100))) + t224;
-    let t241 = fma(-t98, t107, fma(t28, t105, fma(t27, t104, t26 * t103)) + t109) + t225;
-    let t242 = fma(-t99, t107, fma(t32, t105, fma(t31, t104, t30 * t103))) + t226;
-    let t243 = fma(
-        -t99,
-        t108,
+        ) + t115,
+    ) + t169;
+    let t6_f = fma(t102, t178, fma(t33, t182, fma(t29, t181, t25 * t180)));
+    let t186 = fma(-t101, t179, t6_f);
+    let t7_f = fma(t100, t179, fma(t33, t184, fma(t29, t183, t25 * t181)));
+    let t187 = fma(-t102, t177, t7_f);
+    let t8_f = fma(t101, t177, fma(t33, t185, fma(t29, t184, t25 * t182)));
+    let t188 = fma(-t100, t178, t8_f);
+    let t189 = fma(t29, t179, fma(-t33, t178, t100 * t176));
+    let t190 = fma(t33, t177, fma(-t25, t179, t101 * t176));
+    let t191 = fma(t25, t178, fma(-t29, t177, t102 * t176));
+    let t192 = p.m4 + t176;
+    let t193 = t96 + t177;
+    let t194 = t97 + t178;
+    let t195 = t98 + t179;
+    let t196 = fma(-t87, t96, fma(t26, t92, fma(t25, t91, t24 * t90))) + t99 + t180;
+    let t197 = fma(-t88, t96, fma(t30, t92, fma(t29, t91, t28 * t90))) + t181;
+    let t198 = fma(-t89, t96, fma(t34, t92, fma(t33, t91, t32 * t90))) + t182;
+    let t199 = fma(-t88, t97, fma(t30, t95, fma(t29, t94, t28 * t93)) + t99) + t183;
+    let t200 = fma(-t89, t97, fma(t34, t95, fma(t33, t94, t32 * t93))) + t184;
+    let t201 = fma(
+        -t89,
+        t98,
         fma(
-            t32,
-            fma(p.i3zz, t32, fma(p.i3yz, t31, p.i3xz * t30)),
+            t34,
+            fma(p.i4zz, t34, fma(p.i4yz, t33, p.i4xz * t32)),
             fma(
-                t31,
-                fma(p.i3yz, t32, fma(p.i3yy, t31, p.i3xy * t30)),
-                t30 * fma(p.i3xz, t32, fma(p.i3xy, t31, p.i3xx * t30)),
+                t33,
+                fma(p.i4yz, t34, fma(p.i4yy, t33, p.i4xy * t32)),
+                t32 * fma(p.i4xz, t34, fma(p.i4xy, t33, p.i4xx * t32)),
             ),
-        ) + t109,
-    ) + t227;
-    let t12_f = fma(t96, t236, fma(t32, t240, fma(t28, t239, t24 * t238)));
-    let t244 = fma(-t95, t237, t12_f);
-    let t13_f = fma(t94, t237, fma(t32, t242, fma(t28, t241, t24 * t239)));
-    let t245 = fma(-t96, t235, t13_f);
-    let t14_f = fma(t95, t235, fma(t32, t243, fma(t28, t242, t24 * t240)));
-    let t246 = fma(-t94, t236, t14_f);
-    let t247 = fma(t28, t237, fma(-t32, t236, t94 * t234));
-    let t248 = fma(t32, t235, fma(-t24, t237, t95 * t234));
-    let t249 = p.m2 + t234;
-    let t250 = t92 + t237;
-    let t251 = fma(-t83, t90, fma(t13, t87, fma(t19, t86, t18 * t85))) + t239;
-    let t252 = fma(
-        -t80,
-        t91 + t236,
+        ) + t99,
+    ) + t185;
+    let t9_f = fma(t86, t194, fma(t34, t198, fma(t30, t197, t26 * t196)));
+    let t202 = fma(-t85, t195, t9_f);
+    let t10_f = fma(t84, t195, fma(t34, t200, fma(t30, t199, t26 * t197)));
+    let t203 = fma(-t86, t193, t10_f);
+    let t11_f = fma(t85, t193, fma(t34, t201, fma(t30, t200, t26 * t198)));
+    let t204 = fma(-t84, t194, t11_f);
+    let t205 = fma(t34, t193, fma(-t26, t195, t85 * t192));
+    let t206 = t80 + t193;
+    let t207 = t82 + t195;
+    let t208 = fma(-t74, t80, fma(t22, t77, fma(t21, t76, t20 * t75))) + t198;
+    let t209 = fma(
+        -t74,
+        t81,
+        fma(t22, fma(p.i3yz, t19, p.i3xz * t18), fma(t21, t79, t20 * t78)),
+    ) + t200;
+    let t210 = fma(
+        -t74,
+        t82,
         fma(
-            t81,
-            t90 + t235,
+            t22,
+            fma(p.i3zz, t22, fma(p.i3yz, t21, p.i3xz * t20)),
             fma(
-                t13,
-                fma(-t84, t91, fma(t21, t89, t20 * t88)) + t242,
-                t14 * (fma(-t84, t90, fma(t21, t86, t20 * t85)) + t240),
+                t21,
+                fma(p.i3yz, t22, fma(p.i3yy, t21, p.i3xy * t20)),
+                t20 * fma(p.i3xz, t22, fma(p.i3xy, t21, p.i3xx * t20)),
             ),
-        ),
+        ) + t83,
+    ) + t201;
+    let t211 = fma(t22, t209, t16 * (fma(-t73, t80, fma(t19, t76, t18 * t75)) + t197));
+    let t212 = fma(t71, t206, fma(t22, t210, t16 * t208));
+    let t213 = fma(-t68, t69, fma(p.i2yz, t13, p.i2xz * t12)) + t209;
+    let t214 = fma(t71, t205, fma(t22, t204, t16 * t202));
+    let t215 = fma(t71, t190, fma(t22, t188, t16 * t186));
+    let t216 = fma(t71, t174, fma(t22, t172, t16 * t170));
+    let t217 = fma(t71, t158, fma(t22, t156, t16 * t154));
+    let t12_f = fma(t84, t189, fma(t34, t188, fma(t30, t187, t26 * t186)));
+    let t218 = fma(t86, t191, fma(t85, t190, t12_f));
+    let t13_f = fma(t84, t173, fma(t34, t172, fma(t30, t171, t26 * t170)));
+    let t219 = fma(t86, t175, fma(t85, t174, t13_f));
+    let t14_f = fma(t84, t157, fma(t34, t156, fma(t30, t155, t26 * t154)));
+    let t220 = fma(t86, t159, fma(t85, t158, t14_f));
+    let t15_f = fma(t100, t173, fma(t33, t172, fma(t29, t171, t25 * t170)));
+    let t221 = fma(t102, t175, fma(t101, t174, t15_f));
+    let t16_f = fma(t100, t157, fma(t33, t156, fma(t29, t155, t25 * t154)));
+    let t222 = fma(t102, t159, fma(t101, t158, t16_f));
+    let t17_f = fma(
+        t84,
+        fma(t30, t195, fma(-t34, t194, t84 * t192)),
+        fma(t34, t204, fma(t30, t203, t26 * t202)),
     );
-    let t253 = fma(t81, t248, fma(t80, t247, fma(t13, t245, t14 * t244)));
-    let t254 = fma(t81, t232, fma(t80, t231, fma(t13, t229, t14 * t228)));
-    let t255 = fma(t81, t216, fma(t80, t215, fma(t13, t213, t14 * t212)));
-    let t256 = fma(t81, t200, fma(t80, t199, fma(t13, t197, t14 * t196)));
-    let t257 = fma(t81, t184, fma(t80, t183, fma(t13, t181, t14 * t180)));
-    let t15_f = fma(t94, t231, fma(t32, t230, fma(t28, t229, t24 * t228)));
-    let t258 = fma(t96, t233, fma(t95, t232, t15_f));
-    let t16_f = fma(t94, t215, fma(t32, t214, fma(t28, t213, t24 * t212)));
-    let t259 = fma(t96, t217, fma(t95, t216, t16_f));
-    let t17_f = fma(t94, t199, fma(t32, t198, fma(t28, t197, t24 * t196)));
-    let t260 = fma(t96, t201, fma(t95, t200, t17_f));
-    let t18_f = fma(t94, t183, fma(t32, t182, fma(t28, t181, t24 * t180)));
-    let t261 = fma(t96, t185, fma(t95, t184, t18_f));
-    let t19_f = fma(t110, t215, fma(t44, t214, fma(t40, t213, t36 * t212)));
-    let t262 = fma(t112, t217, fma(t111, t216, t19_f));
-    let t20_f = fma(t110, t199, fma(t44, t198, fma(t40, t197, t36 * t196)));
-    let t263 = fma(t112, t201, fma(t111, t200, t20_f));
-    let t21_f = fma(t110, t183, fma(t44, t182, fma(t40, t181, t36 * t180)));
-    let t264 = fma(t112, t185, fma(t111, t184, t21_f));
-    let t22_f = fma(t126, t199, fma(t43, t198, fma(t39, t197, t35 * t196)));
-    let t265 = fma(t128, t201, fma(t127, t200, t22_f));
-    let t23_f = fma(t126, t183, fma(t43, t182, fma(t39, t181, t35 * t180)));
-    let t266 = fma(t128, t185, fma(t127, t184, t23_f));
-    let t24_f = fma(t94, t247, fma(t32, t246, fma(t28, t245, t24 * t244)));
-    let t25_f = fma(t110, t231, fma(t44, t230, fma(t40, t229, t36 * t228)));
-    let t26_f = fma(t126, t215, fma(t43, t214, fma(t39, t213, t35 * t212)));
-    let t27_f = fma(t142, t199, fma(t63, t198, fma(t60, t197, t57 * t196)));
+    let t18_f = fma(t100, t189, fma(t33, t188, fma(t29, t187, t25 * t186)));
+    let t19_f = fma(t116, t173, fma(t53, t172, fma(t50, t171, t47 * t170)));
     [
         [
             fma(
-                -t79,
-                p.m1 * t79,
-                fma(p.m1, fma(t79, t79, fma(t78, t78, t77 * t77)), p.i1zz),
+                -p.c1z,
+                p.m1 * p.c1z,
+                fma(p.m1, fma(p.c1z, p.c1z, fma(p.c1x, p.c1x, p.c1y * p.c1y)), p.i1zz),
             )
                 + (fma(
-                    -t84,
-                    t92,
-                    fma(
-                        t21,
-                        fma(p.i2yy, t21, p.i2xy * t20),
-                        t20 * fma(p.i2xy, t21, p.i2xx * t20),
-                    ) + t93,
-                ) + t243),
-            t252,
-            t246,
-            t230,
-            t214,
-            t198,
-            t182,
-        ],
-        [
-            t252,
-            fma(
-                t81,
-                fma(-t14, t250, t81 * t249),
-                fma(
-                    t80,
-                    fma(t13, t250, t80 * t249),
+                    -t68,
+                    p.m2 * t68,
                     fma(
                         t13,
-                        fma(
-                            t80,
-                            t250,
+                        fma(p.i2yy, t13, p.i2xy * t12),
+                        t12 * fma(p.i2xy, t13, p.i2xx * t12),
+                    ) + t70,
+                ) + t210),
+            t213,
+            t212,
+            t204,
+            t188,
+            t172,
+            t156,
+        ],
+        [
+            t213,
+            fma(-p.c2z, t69, p.i2zz + t70)
+                + (fma(-t73, t81, fma(t19, t79, t18 * t78) + t83) + t199),
+            t211,
+            t203,
+            t187,
+            t171,
+            t155,
+        ],
+        [
+            t212,
+            t211,
+            fma(
+                t71,
+                fma(t22, t206, fma(-t16, t207, t71 * (p.m3 + t192))),
+                fma(
+                    t22,
+                    t212,
+                    t16
+                        * fma(
+                            -t71,
+                            t207,
                             fma(
-                                t13,
-                                fma(
-                                    -t83,
-                                    t91,
-                                    fma(
-                                        t13,
-                                        fma(p.i2zz, t13, fma(p.i2yz, t19, p.i2xz * t18)),
-                                        fma(t19, t89, t18 * t88),
-                                    ) + t93,
-                                ) + t241,
-                                t14 * t251,
+                                t22,
+                                t208,
+                                t16
+                                    * (fma(-t72, t80, fma(t16, t77, fma(t15, t76, t14 * t75)))
+                                        + t83 + t196),
                             ),
                         ),
-                        t14
-                            * fma(
-                                -t81,
-                                t250,
-                                fma(
-                                    t13,
-                                    t251,
-                                    t14
-                                        * (fma(-t82, t90, fma(t14, t87, fma(t17, t86, t16 * t85)))
-                                            + t93 + t238),
-                                ),
-                            ),
-                    ),
                 ),
             ),
-            t253,
-            t254,
-            t255,
-            t256,
-            t257,
+            t214,
+            t215,
+            t216,
+            t217,
         ],
         [
-            t246,
-            t253,
-            fma(t96, fma(t24, t236, fma(-t28, t235, t96 * t234)), fma(t95, t248, t24_f)),
-            t258,
-            t259,
-            t260,
-            t261,
+            t204,
+            t203,
+            t214,
+            fma(t86, fma(t26, t194, fma(-t30, t193, t86 * t192)), fma(t85, t205, t17_f)),
+            t218,
+            t219,
+            t220,
         ],
-        [t230, t254, t258, fma(t112, t233, fma(t111, t232, t25_f)), t262, t263, t264],
-        [t214, t255, t259, t262, fma(t128, t217, fma(t127, t216, t26_f)), t265, t266],
-        [t198, t256, t260, t263, t265, fma(t144, t201, fma(t143, t200, t27_f)), t76],
+        [t188, t187, t215, t218, fma(t102, t191, fma(t101, t190, t18_f)), t221, t222],
+        [t172, t171, t216, t219, t221, fma(t118, t175, fma(t117, t174, t19_f)), t66],
         [
-            t182,
-            t257,
-            t261,
-            t264,
-            t266,
-            t76,
+            t156,
+            t155,
+            t217,
+            t220,
+            t222,
+            t66,
             fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz),
         ],
     ]
@@ -776,7 +706,6 @@ pub fn coriolis_matrix(
     q: &[f64; DOF],
     dq: &[f64; DOF],
 ) -> [[f64; DOF]; DOF] {
-    let q1 = q[0];
     let q2 = q[1];
     let q3 = q[2];
     let q4 = q[3];
@@ -790,1212 +719,1016 @@ pub fn coriolis_matrix(
     let dq5 = dq[4];
     let dq6 = dq[5];
     let dq7 = dq[6];
-    let t0 = q1.sin();
-    let t1 = q2.cos();
-    let t2 = q2.sin();
-    let t3 = q3.cos();
-    let t4 = q3.sin();
-    let t5 = q4.cos();
-    let t6 = q4.sin();
-    let t7 = q5.cos();
-    let t8 = q5.sin();
-    let t9 = q6.cos();
-    let t10 = q6.sin();
-    let t11 = q7.cos();
-    let t12 = q7.sin();
-    let t13 = q1.cos();
-    let t14 = -t0;
-    let t15 = t0;
-    let t16 = t1 * t13;
-    let t17 = -t2 * t13;
-    let t18 = t1 * t15;
-    let t19 = -t2 * t15;
-    let t20 = -t2;
-    let t21 = -t1;
-    let t22 = fma(t4, t14, t3 * t16);
-    let t23 = fma(-t4, t16, t3 * t14);
-    let t24 = -t17;
-    let t25 = p.o3y * t17;
-    let t26 = fma(t4, t13, t3 * t18);
-    let t27 = fma(-t4, t18, t3 * t13);
-    let t28 = -t19;
-    let t29 = p.o3y * t19;
-    let t30 = t3 * t20;
-    let t31 = -t4 * t20;
-    let t32 = -t21;
-    let t33 = fma(p.o3y, t21, p.o1z);
-    let t34 = fma(t6, t24, t5 * t22);
-    let t35 = fma(-t6, t22, t5 * t24);
-    let t36 = -t23;
-    let t37 = fma(p.o4x, t22, t25);
-    let t38 = fma(t6, t28, t5 * t26);
-    let t39 = fma(-t6, t26, t5 * t28);
-    let t40 = -t27;
-    let t41 = fma(p.o4x, t26, t29);
-    let t42 = fma(t6, t32, t5 * t30);
-    let t43 = fma(-t6, t30, t5 * t32);
-    let t44 = -t31;
-    let t45 = fma(p.o4x, t30, t33);
-    let t46 = fma(-t8, t36, t7 * t34);
-    let t47 = fma(-t7, t36, -t8 * t34);
-    let t48 = fma(p.o5y, t35, fma(p.o5x, t34, t37));
-    let t49 = fma(-t8, t40, t7 * t38);
-    let t50 = fma(-t7, t40, -t8 * t38);
-    let t51 = fma(p.o5y, t39, fma(p.o5x, t38, t41));
-    let t52 = fma(-t8, t44, t7 * t42);
-    let t53 = fma(-t7, t44, -t8 * t42);
-    let t54 = fma(p.o5y, t43, fma(p.o5x, t42, t45));
-    let t55 = fma(t10, t35, t9 * t46);
-    let t56 = fma(-t10, t46, t9 * t35);
-    let t57 = -t47;
-    let t58 = fma(t10, t39, t9 * t49);
-    let t59 = fma(-t10, t49, t9 * t39);
-    let t60 = -t50;
-    let t61 = fma(t10, t43, t9 * t52);
-    let t62 = fma(-t10, t52, t9 * t43);
-    let t63 = -t53;
-    let t64 = fma(t12, t57, t11 * t55);
-    let t65 = fma(-t12, t55, t11 * t57);
-    let t66 = -t56;
-    let t67 = fma(p.o7x, t55, t48);
-    let t68 = fma(t12, t60, t11 * t58);
-    let t69 = fma(-t12, t58, t11 * t60);
-    let t70 = -t59;
-    let t71 = fma(p.o7x, t58, t51);
-    let t72 = fma(t12, t63, t11 * t61);
-    let t73 = fma(-t12, t61, t11 * t63);
-    let t74 = -t62;
-    let t75 = fma(p.o7x, t61, t54);
-    let t76 = fma(p.c1y, t14, p.c1x * t13);
-    let t77 = fma(p.c1y, t13, p.c1x * t15);
-    let t78 = -p.o1z * t13;
-    let t79 = p.o1z * t14;
-    let t80 = dq2 * t14;
-    let t81 = dq2 * t13;
-    let t82 = dq2 * t78;
-    let t83 = dq2 * t79;
-    let t84 = -dq1 * t13;
-    let t85 = dq1 * t14;
-    let t86 = fma(-t14, t81, t13 * t80);
-    let t87 = -dq1 * t79;
-    let t88 = dq1 * t78;
-    let t89 = fma(-t14, t83, fma(t13, t82, fma(-t78, t81, t79 * t80)));
-    let t90 = fma(p.c2z, t14, fma(p.c2y, t17, p.c2x * t16));
-    let t91 = fma(p.c2z, t13, fma(p.c2y, t19, p.c2x * t18));
-    let t92 = fma(p.c2y, t21, fma(p.c2x, t20, p.o1z));
-    let t93 = fma(p.i2xz, t14, fma(p.i2xy, t17, p.i2xx * t16));
-    let t94 = fma(p.i2yz, t14, fma(p.i2yy, t17, p.i2xy * t16));
-    let t95 = fma(p.i2zz, t14, fma(p.i2yz, t17, p.i2xz * t16));
-    let t96 = fma(p.i2xz, t13, fma(p.i2xy, t19, p.i2xx * t18));
-    let t97 = fma(p.i2yz, t13, fma(p.i2yy, t19, p.i2xy * t18));
-    let t98 = fma(t14, t95, fma(t17, t94, t16 * t93));
-    let t99 = fma(t13, t95, fma(t19, t94, t18 * t93));
-    let t100 = fma(t21, t94, t20 * t93);
-    let t101 = fma(
+    let t0 = q2.cos();
+    let t1 = q3.cos();
+    let t2 = q3.sin();
+    let t3 = q4.cos();
+    let t4 = q4.sin();
+    let t5 = q5.cos();
+    let t6 = q5.sin();
+    let t7 = q6.cos();
+    let t8 = q6.sin();
+    let t9 = q7.cos();
+    let t10 = q7.sin();
+    let t11 = t0;
+    let t12 = -q2.sin();
+    let t13 = -t0;
+    let t14 = t1 * t11;
+    let t15 = -t2 * t11;
+    let t16 = -t12;
+    let t17 = p.o3y * t12;
+    let t18 = t2;
+    let t19 = t1;
+    let t20 = t1 * t12;
+    let t21 = -t2 * t12;
+    let t22 = -t13;
+    let t23 = p.o3y * t13;
+    let t24 = fma(t4, t16, t3 * t14);
+    let t25 = fma(-t4, t14, t3 * t16);
+    let t26 = -t15;
+    let t27 = fma(p.o4x, t14, t17);
+    let t28 = t3 * t18;
+    let t29 = -t4 * t18;
+    let t30 = -t19;
+    let t31 = p.o4x * t18;
+    let t32 = fma(t4, t22, t3 * t20);
+    let t33 = fma(-t4, t20, t3 * t22);
+    let t34 = -t21;
+    let t35 = fma(p.o4x, t20, t23);
+    let t36 = fma(-t6, t26, t5 * t24);
+    let t37 = fma(-t5, t26, -t6 * t24);
+    let t38 = fma(p.o5y, t25, fma(p.o5x, t24, t27));
+    let t39 = fma(-t6, t30, t5 * t28);
+    let t40 = fma(-t5, t30, -t6 * t28);
+    let t41 = fma(p.o5y, t29, fma(p.o5x, t28, t31));
+    let t42 = fma(-t6, t34, t5 * t32);
+    let t43 = fma(-t5, t34, -t6 * t32);
+    let t44 = fma(p.o5y, t33, fma(p.o5x, t32, t35));
+    let t45 = fma(t8, t25, t7 * t36);
+    let t46 = fma(-t8, t36, t7 * t25);
+    let t47 = -t37;
+    let t48 = fma(t8, t29, t7 * t39);
+    let t49 = fma(-t8, t39, t7 * t29);
+    let t50 = -t40;
+    let t51 = fma(t8, t33, t7 * t42);
+    let t52 = fma(-t8, t42, t7 * t33);
+    let t53 = -t43;
+    let t54 = fma(t10, t47, t9 * t45);
+    let t55 = fma(-t10, t45, t9 * t47);
+    let t56 = -t46;
+    let t57 = fma(p.o7x, t45, t38);
+    let t58 = fma(t10, t50, t9 * t48);
+    let t59 = fma(-t10, t48, t9 * t50);
+    let t60 = -t49;
+    let t61 = fma(p.o7x, t48, t41);
+    let t62 = fma(t10, t53, t9 * t51);
+    let t63 = fma(-t10, t51, t9 * t53);
+    let t64 = -t52;
+    let t65 = fma(p.o7x, t51, t44);
+    let t66 = -dq1;
+    let t67 = fma(p.c2y, t12, p.c2x * t11);
+    let t68 = fma(p.c2y, t13, p.c2x * t12);
+    let t69 = fma(p.i2yz, t12, p.i2xz * t11);
+    let t70 = fma(
         t13,
-        fma(p.i2zz, t13, fma(p.i2yz, t19, p.i2xz * t18)),
-        fma(t19, t97, t18 * t96),
+        fma(p.i2yy, t12, p.i2xy * t11),
+        t12 * fma(p.i2xy, t12, p.i2xx * t11),
     );
-    let t102 = fma(t21, t97, t20 * t96);
-    let t103 = fma(
-        t21,
-        fma(p.i2yy, t21, p.i2xy * t20),
-        t20 * fma(p.i2xy, t21, p.i2xx * t20),
-    );
-    let t104 = p.m2 * t90;
-    let t105 = p.m2 * t91;
-    let t106 = p.m2 * t92;
-    let t107 = p.m2 * fma(t92, t92, fma(t91, t91, t90 * t90));
-    let t108 = fma(-t90, t104, t98) + t107;
-    let t109 = fma(-t91, t104, t99);
-    let t110 = fma(-t92, t104, t100);
-    let t111 = fma(-t91, t105, t101 + t107);
-    let t112 = fma(-t92, t105, t102);
-    let t113 = fma(-t92, t106, t103 + t107);
-    let t114 = fma(-dq1, t91, fma(t81, t92, t82));
-    let t115 = fma(-t80, t92, fma(dq1, t90, t83));
-    let t116 = fma(-t81, t90, t80 * t91);
-    let t117 = t81 * t100;
-    let t118 = dq1 * t99;
-    let t119 = t80 * t102;
-    let t120 = p.m2 * t114;
-    let t121 = p.m2 * t115;
-    let t122 = p.m2 * t116;
-    let t123 = p.m2 * fma(t92, t116, fma(t91, t115, t90 * t114));
-    let t124 = fma(-t28, t33, t29 * t32);
-    let t125 = fma(-t25, t32, t24 * t33);
-    let t126 = fma(-t24, t29, t25 * t28);
-    let t127 = fma(dq3, t24, t80);
-    let t128 = fma(dq3, t28, t81);
-    let t129 = fma(dq3, t32, dq1);
-    let t130 = fma(dq3, t124, t82);
-    let t131 = fma(dq3, t125, t83);
-    let t132 = dq3 * t126;
-    let t133 = fma(-t28, t129, t32 * t128);
-    let t134 = fma(-t32, t127, t24 * t129);
-    let t135 = fma(-t24, t128, t28 * t127);
-    let t136 = fma(-t28, t132, fma(t32, t131, fma(-t125, t129, t126 * t128)));
-    let t137 = fma(-t32, t130, fma(t24, t132, fma(-t126, t127, t124 * t129)));
-    let t138 = fma(-t24, t131, fma(t28, t130, fma(-t124, t128, t125 * t127)));
-    let t139 = fma(p.c3z, t24, fma(p.c3y, t23, fma(p.c3x, t22, t25)));
-    let t140 = fma(p.c3z, t28, fma(p.c3y, t27, fma(p.c3x, t26, t29)));
-    let t141 = fma(p.c3z, t32, fma(p.c3y, t31, fma(p.c3x, t30, t33)));
-    let t142 = fma(p.i3xz, t24, fma(p.i3xy, t23, p.i3xx * t22));
-    let t143 = fma(p.i3yz, t24, fma(p.i3yy, t23, p.i3xy * t22));
-    let t144 = fma(p.i3zz, t24, fma(p.i3yz, t23, p.i3xz * t22));
-    let t145 = fma(p.i3xz, t28, fma(p.i3xy, t27, p.i3xx * t26));
-    let t146 = fma(p.i3yz, t28, fma(p.i3yy, t27, p.i3xy * t26));
-    let t147 = fma(p.i3zz, t28, fma(p.i3yz, t27, p.i3xz * t26));
-    let t148 = fma(t24, t144, fma(t23, t143, t22 * t142));
-    let t149 = fma(t28, t144, fma(t27, t143, t26 * t142));
-    let t150 = fma(t32, t144, fma(t31, t143, t30 * t142));
-    let t151 = fma(t28, t147, fma(t27, t146, t26 * t145));
-    let t152 = fma(t32, t147, fma(t31, t146, t30 * t145));
-    let t153 = fma(
-        t32,
-        fma(p.i3zz, t32, fma(p.i3yz, t31, p.i3xz * t30)),
+    let t71 = p.m2 * t67;
+    let t72 = fma(-p.c2z, t71, t69);
+    let t73 = fma(-t68, t71, t70);
+    let t74 = dq1 * t67;
+    let t75 = -dq2 * t67;
+    let t76 = p.m2 * t74;
+    let t77 = p.m2 * t75;
+    let t78 = p.m2 * fma(t68, t75, fma(p.c2z, t74, t67 * fma(-dq1, p.c2z, dq2 * t68)));
+    let t79 = fma(-t17, t22, t16 * t23);
+    let t80 = dq3 * t16;
+    let t81 = fma(dq3, t22, dq1);
+    let t82 = dq3 * t79;
+    let t83 = dq2 * t22;
+    let t84 = fma(-t22, t80, t16 * t81);
+    let t85 = -dq2 * t16;
+    let t86 = fma(-t79, t81, t22 * t82);
+    let t87 = fma(-t16, t82, t79 * t80);
+    let t88 = fma(p.c3z, t16, fma(p.c3y, t15, fma(p.c3x, t14, t17)));
+    let t89 = fma(p.c3y, t19, p.c3x * t18);
+    let t90 = fma(p.c3z, t22, fma(p.c3y, t21, fma(p.c3x, t20, t23)));
+    let t91 = fma(p.i3xz, t16, fma(p.i3xy, t15, p.i3xx * t14));
+    let t92 = fma(p.i3yz, t16, fma(p.i3yy, t15, p.i3xy * t14));
+    let t93 = fma(p.i3zz, t16, fma(p.i3yz, t15, p.i3xz * t14));
+    let t94 = fma(p.i3xy, t19, p.i3xx * t18);
+    let t95 = fma(p.i3yy, t19, p.i3xy * t18);
+    let t96 = fma(t16, t93, fma(t15, t92, t14 * t91));
+    let t97 = fma(t19, t92, t18 * t91);
+    let t98 = fma(t22, t93, fma(t21, t92, t20 * t91));
+    let t99 = fma(t19, t95, t18 * t94);
+    let t100 = fma(t22, fma(p.i3yz, t19, p.i3xz * t18), fma(t21, t95, t20 * t94));
+    let t101 = fma(
+        t22,
+        fma(p.i3zz, t22, fma(p.i3yz, t21, p.i3xz * t20)),
         fma(
-            t31,
-            fma(p.i3yz, t32, fma(p.i3yy, t31, p.i3xy * t30)),
-            t30 * fma(p.i3xz, t32, fma(p.i3xy, t31, p.i3xx * t30)),
+            t21,
+            fma(p.i3yz, t22, fma(p.i3yy, t21, p.i3xy * t20)),
+            t20 * fma(p.i3xz, t22, fma(p.i3xy, t21, p.i3xx * t20)),
         ),
     );
-    let t154 = p.m3 * t139;
-    let t155 = p.m3 * t140;
-    let t156 = p.m3 * t141;
-    let t157 = p.m3 * fma(t141, t141, fma(t140, t140, t139 * t139));
-    let t158 = fma(-t139, t154, t148) + t157;
-    let t159 = fma(-t140, t154, t149);
-    let t160 = fma(-t141, t154, t150);
-    let t161 = fma(-t140, t155, t151 + t157);
-    let t162 = fma(-t141, t155, t152);
-    let t163 = fma(-t141, t156, t153 + t157);
-    let t164 = fma(-t129, t140, fma(t128, t141, t130));
-    let t165 = fma(-t127, t141, fma(t129, t139, t131));
-    let t166 = fma(-t128, t139, fma(t127, t140, t132));
-    let t167 = t128 * t150;
-    let t168 = t129 * t149;
-    let t169 = t127 * t152;
-    let t170 = p.m3 * t164;
-    let t171 = p.m3 * t165;
-    let t172 = p.m3 * t166;
-    let t173 = p.m3 * fma(t141, t166, fma(t140, t165, t139 * t164));
-    let t174 = fma(-t40, t45, t41 * t44);
-    let t175 = fma(-t37, t44, t36 * t45);
-    let t176 = fma(-t36, t41, t37 * t40);
-    let t177 = fma(dq4, t36, t127);
-    let t178 = fma(dq4, t40, t128);
-    let t179 = fma(dq4, t44, t129);
-    let t180 = fma(dq4, t174, t130);
-    let t181 = fma(dq4, t175, t131);
-    let t182 = fma(dq4, t176, t132);
-    let t183 = fma(-t40, t179, t44 * t178);
-    let t184 = fma(-t44, t177, t36 * t179);
-    let t185 = fma(-t36, t178, t40 * t177);
-    let t186 = fma(-t40, t182, fma(t44, t181, fma(-t175, t179, t176 * t178)));
-    let t187 = fma(-t44, t180, fma(t36, t182, fma(-t176, t177, t174 * t179)));
-    let t188 = fma(-t36, t181, fma(t40, t180, fma(-t174, t178, t175 * t177)));
-    let t189 = fma(p.c4z, t36, fma(p.c4y, t35, fma(p.c4x, t34, t37)));
-    let t190 = fma(p.c4z, t40, fma(p.c4y, t39, fma(p.c4x, t38, t41)));
-    let t191 = fma(p.c4z, t44, fma(p.c4y, t43, fma(p.c4x, t42, t45)));
-    let t192 = fma(p.i4xz, t36, fma(p.i4xy, t35, p.i4xx * t34));
-    let t193 = fma(p.i4yz, t36, fma(p.i4yy, t35, p.i4xy * t34));
-    let t194 = fma(p.i4zz, t36, fma(p.i4yz, t35, p.i4xz * t34));
-    let t195 = fma(p.i4xz, t40, fma(p.i4xy, t39, p.i4xx * t38));
-    let t196 = fma(p.i4yz, t40, fma(p.i4yy, t39, p.i4xy * t38));
-    let t197 = fma(p.i4zz, t40, fma(p.i4yz, t39, p.i4xz * t38));
-    let t198 = fma(t36, t194, fma(t35, t193, t34 * t192));
-    let t199 = fma(t40, t194, fma(t39, t193, t38 * t192));
-    let t200 = fma(t44, t194, fma(t43, t193, t42 * t192));
-    let t201 = fma(t40, t197, fma(t39, t196, t38 * t195));
-    let t202 = fma(t44, t197, fma(t43, t196, t42 * t195));
-    let t203 = fma(
-        t44,
-        fma(p.i4zz, t44, fma(p.i4yz, t43, p.i4xz * t42)),
+    let t102 = p.m3 * t88;
+    let t103 = p.m3 * t89;
+    let t104 = p.m3 * t90;
+    let t105 = p.m3 * fma(t90, t90, fma(t89, t89, t88 * t88));
+    let t106 = fma(-t88, t102, t96) + t105;
+    let t107 = fma(-t89, t102, t97);
+    let t108 = fma(-t90, t102, t98);
+    let t109 = fma(-t89, t103, t99 + t105);
+    let t110 = fma(-t90, t103, t100);
+    let t111 = fma(-t90, t104, t101 + t105);
+    let t112 = fma(-t81, t89, dq2 * t90);
+    let t113 = fma(-t80, t90, fma(t81, t88, t82));
+    let t114 = fma(-dq2, t88, t80 * t89);
+    let t115 = dq2 * t98;
+    let t116 = t81 * t97;
+    let t117 = t80 * t100;
+    let t118 = p.m3 * t112;
+    let t119 = p.m3 * t113;
+    let t120 = p.m3 * t114;
+    let t121 = p.m3 * fma(t90, t114, fma(t89, t113, t88 * t112));
+    let t122 = fma(-t30, t35, t31 * t34);
+    let t123 = fma(-t27, t34, t26 * t35);
+    let t124 = fma(-t26, t31, t27 * t30);
+    let t125 = fma(dq4, t26, t80);
+    let t126 = fma(dq4, t30, dq2);
+    let t127 = fma(dq4, t34, t81);
+    let t128 = dq4 * t122;
+    let t129 = fma(dq4, t123, t82);
+    let t130 = dq4 * t124;
+    let t131 = fma(-t30, t127, t34 * t126);
+    let t132 = fma(-t34, t125, t26 * t127);
+    let t133 = fma(-t26, t126, t30 * t125);
+    let t134 = fma(-t30, t130, fma(t34, t129, fma(-t123, t127, t124 * t126)));
+    let t135 = fma(-t34, t128, fma(t26, t130, fma(-t124, t125, t122 * t127)));
+    let t136 = fma(-t26, t129, fma(t30, t128, fma(-t122, t126, t123 * t125)));
+    let t137 = fma(p.c4z, t26, fma(p.c4y, t25, fma(p.c4x, t24, t27)));
+    let t138 = fma(p.c4z, t30, fma(p.c4y, t29, fma(p.c4x, t28, t31)));
+    let t139 = fma(p.c4z, t34, fma(p.c4y, t33, fma(p.c4x, t32, t35)));
+    let t140 = fma(p.i4xz, t26, fma(p.i4xy, t25, p.i4xx * t24));
+    let t141 = fma(p.i4yz, t26, fma(p.i4yy, t25, p.i4xy * t24));
+    let t142 = fma(p.i4zz, t26, fma(p.i4yz, t25, p.i4xz * t24));
+    let t143 = fma(p.i4xz, t30, fma(p.i4xy, t29, p.i4xx * t28));
+    let t144 = fma(p.i4yz, t30, fma(p.i4yy, t29, p.i4xy * t28));
+    let t145 = fma(p.i4zz, t30, fma(p.i4yz, t29, p.i4xz * t28));
+    let t146 = fma(t26, t142, fma(t25, t141, t24 * t140));
+    let t147 = fma(t30, t142, fma(t29, t141, t28 * t140));
+    let t148 = fma(t34, t142, fma(t33, t141, t32 * t140));
+    let t149 = fma(t30, t145, fma(t29, t144, t28 * t143));
+    let t150 = fma(t34, t145, fma(t33, t144, t32 * t143));
+    let t151 = fma(
+        t34,
+        fma(p.i4zz, t34, fma(p.i4yz, t33, p.i4xz * t32)),
+        fma(
+            t33,
+            fma(p.i4yz, t34, fma(p.i4yy, t33, p.i4xy * t32)),
+            t32 * fma(p.i4xz, t34, fma(p.i4xy, t33, p.i4xx * t32)),
+        ),
+    );
+    let t152 = p.m4 * t137;
+    let t153 = p.m4 * t138;
+    let t154 = p.m4 * t139;
+    let t155 = p.m4 * fma(t139, t139, fma(t138, t138, t137 * t137));
+    let t156 = fma(-t137, t152, t146) + t155;
+    let t157 = fma(-t138, t152, t147);
+    let t158 = fma(-t139, t152, t148);
+    let t159 = fma(-t138, t153, t149 + t155);
+    let t160 = fma(-t139, t153, t150);
+    let t161 = fma(-t139, t154, t151 + t155);
+    let t162 = fma(-t127, t138, fma(t126, t139, t128));
+    let t163 = fma(-t125, t139, fma(t127, t137, t129));
+    let t164 = fma(-t126, t137, fma(t125, t138, t130));
+    let t165 = t126 * t148;
+    let t166 = t127 * t147;
+    let t167 = t125 * t150;
+    let t168 = p.m4 * t162;
+    let t169 = p.m4 * t163;
+    let t170 = p.m4 * t164;
+    let t171 = p.m4 * fma(t139, t164, fma(t138, t163, t137 * t162));
+    let t172 = fma(-t29, t44, t33 * t41);
+    let t173 = fma(-t33, t38, t25 * t44);
+    let t174 = fma(-t25, t41, t29 * t38);
+    let t175 = fma(dq5, t25, t125);
+    let t176 = fma(dq5, t29, t126);
+    let t177 = fma(dq5, t33, t127);
+    let t178 = fma(dq5, t172, t128);
+    let t179 = fma(dq5, t173, t129);
+    let t180 = fma(dq5, t174, t130);
+    let t181 = fma(-t29, t177, t33 * t176);
+    let t182 = fma(-t33, t175, t25 * t177);
+    let t183 = fma(-t25, t176, t29 * t175);
+    let t184 = fma(-t29, t180, fma(t33, t179, fma(-t173, t177, t174 * t176)));
+    let t185 = fma(-t33, t178, fma(t25, t180, fma(-t174, t175, t172 * t177)));
+    let t186 = fma(-t25, t179, fma(t29, t178, fma(-t172, t176, t173 * t175)));
+    let t187 = fma(p.c5z, t25, fma(p.c5y, t37, fma(p.c5x, t36, t38)));
+    let t188 = fma(p.c5z, t29, fma(p.c5y, t40, fma(p.c5x, t39, t41)));
+    let t189 = fma(p.c5z, t33, fma(p.c5y, t43, fma(p.c5x, t42, t44)));
+    let t190 = fma(p.i5xz, t25, fma(p.i5xy, t37, p.i5xx * t36));
+    let t191 = fma(p.i5yz, t25, fma(p.i5yy, t37, p.i5xy * t36));
+    let t192 = fma(p.i5zz, t25, fma(p.i5yz, t37, p.i5xz * t36));
+    let t193 = fma(p.i5xz, t29, fma(p.i5xy, t40, p.i5xx * t39));
+    let t194 = fma(p.i5yz, t29, fma(p.i5yy, t40, p.i5xy * t39));
+    let t195 = fma(p.i5zz, t29, fma(p.i5yz, t40, p.i5xz * t39));
+    let t196 = fma(t25, t192, fma(t37, t191, t36 * t190));
+    let t197 = fma(t29, t192, fma(t40, t191, t39 * t190));
+    let t198 = fma(t33, t192, fma(t43, t191, t42 * t190));
+    let t199 = fma(t29, t195, fma(t40, t194, t39 * t193));
+    let t200 = fma(t33, t195, fma(t43, t194, t42 * t193));
+    let t201 = fma(
+        t33,
+        fma(p.i5zz, t33, fma(p.i5yz, t43, p.i5xz * t42)),
         fma(
             t43,
-            fma(p.i4yz, t44, fma(p.i4yy, t43, p.i4xy * t42)),
-            t42 * fma(p.i4xz, t44, fma(p.i4xy, t43, p.i4xx * t42)),
+            fma(p.i5yz, t33, fma(p.i5yy, t43, p.i5xy * t42)),
+            t42 * fma(p.i5xz, t33, fma(p.i5xy, t43, p.i5xx * t42)),
         ),
     );
-    let t204 = p.m4 * t189;
-    let t205 = p.m4 * t190;
-    let t206 = p.m4 * t191;
-    let t207 = p.m4 * fma(t191, t191, fma(t190, t190, t189 * t189));
-    let t208 = fma(-t189, t204, t198) + t207;
-    let t209 = fma(-t190, t204, t199);
-    let t210 = fma(-t191, t204, t200);
-    let t211 = fma(-t190, t205, t201 + t207);
-    let t212 = fma(-t191, t205, t202);
-    let t213 = fma(-t191, t206, t203 + t207);
-    let t214 = fma(-t179, t190, fma(t178, t191, t180));
-    let t215 = fma(-t177, t191, fma(t179, t189, t181));
-    let t216 = fma(-t178, t189, fma(t177, t190, t182));
-    let t217 = t178 * t200;
-    let t218 = t179 * t199;
-    let t219 = t177 * t202;
-    let t220 = p.m4 * t214;
-    let t221 = p.m4 * t215;
-    let t222 = p.m4 * t216;
-    let t223 = p.m4 * fma(t191, t216, fma(t190, t215, t189 * t214));
-    let t224 = fma(-t39, t54, t43 * t51);
-    let t225 = fma(-t43, t48, t35 * t54);
-    let t226 = fma(-t35, t51, t39 * t48);
-    let t227 = fma(dq5, t35, t177);
-    let t228 = fma(dq5, t39, t178);
-    let t229 = fma(dq5, t43, t179);
-    let t230 = fma(dq5, t224, t180);
-    let t231 = fma(dq5, t225, t181);
-    let t232 = fma(dq5, t226, t182);
-    let t233 = fma(-t39, t229, t43 * t228);
-    let t234 = fma(-t43, t227, t35 * t229);
-    let t235 = fma(-t35, t228, t39 * t227);
-    let t236 = fma(-t39, t232, fma(t43, t231, fma(-t225, t229, t226 * t228)));
-    let t237 = fma(-t43, t230, fma(t35, t232, fma(-t226, t227, t224 * t229)));
-    let t238 = fma(-t35, t231, fma(t39, t230, fma(-t224, t228, t225 * t227)));
-    let t239 = fma(p.c5z, t35, fma(p.c5y, t47, fma(p.c5x, t46, t48)));
-    let t240 = fma(p.c5z, t39, fma(p.c5y, t50, fma(p.c5x, t49, t51)));
-    let t241 = fma(p.c5z, t43, fma(p.c5y, t53, fma(p.c5x, t52, t54)));
-    let t242 = fma(p.i5xz, t35, fma(p.i5xy, t47, p.i5xx * t46));
-    let t243 = fma(p.i5yz, t35, fma(p.i5yy, t47, p.i5xy * t46));
-    let t244 = fma(p.i5zz, t35, fma(p.i5yz, t47, p.i5xz * t46));
-    let t245 = fma(p.i5xz, t39, fma(p.i5xy, t50, p.i5xx * t49));
-    let t246 = fma(p.i5yz, t39, fma(p.i5yy, t50, p.i5xy * t49));
-    let t247 = fma(p.i5zz, t39, fma(p.i5yz, t50, p.i5xz * t49));
-    let t248 = fma(t35, t244, fma(t47, t243, t46 * t242));
-    let t249 = fma(t39, t244, fma(t50, t243, t49 * t242));
-    let t250 = fma(t43, t244, fma(t53, t243, t52 * t242));
-    let t251 = fma(t39, t247, fma(t50, t246, t49 * t245));
-    let t252 = fma(t43, t247, fma(t53, t246, t52 * t245));
-    let t253 = fma(
-        t43,
-        fma(p.i5zz, t43, fma(p.i5yz, t53, p.i5xz * t52)),
+    let t202 = p.m5 * t187;
+    let t203 = p.m5 * t188;
+    let t204 = p.m5 * t189;
+    let t205 = p.m5 * fma(t189, t189, fma(t188, t188, t187 * t187));
+    let t206 = fma(-t187, t202, t196) + t205;
+    let t207 = fma(-t188, t202, t197);
+    let t208 = fma(-t189, t202, t198);
+    let t209 = fma(-t188, t203, t199 + t205);
+    let t210 = fma(-t189, t203, t200);
+    let t211 = fma(-t189, t204, t201 + t205);
+    let t212 = fma(-t177, t188, fma(t176, t189, t178));
+    let t213 = fma(-t175, t189, fma(t177, t187, t179));
+    let t214 = fma(-t176, t187, fma(t175, t188, t180));
+    let t215 = t176 * t198;
+    let t216 = t177 * t197;
+    let t217 = t175 * t200;
+    let t218 = p.m5 * t212;
+    let t219 = p.m5 * t213;
+    let t220 = p.m5 * t214;
+    let t221 = p.m5 * fma(t189, t214, fma(t188, t213, t187 * t212));
+    let t222 = fma(-t44, t50, t41 * t53);
+    let t223 = fma(-t38, t53, t44 * t47);
+    let t224 = fma(-t41, t47, t38 * t50);
+    let t225 = fma(dq6, t47, t175);
+    let t226 = fma(dq6, t50, t176);
+    let t227 = fma(dq6, t53, t177);
+    let t228 = fma(dq6, t222, t178);
+    let t229 = fma(dq6, t223, t179);
+    let t230 = fma(dq6, t224, t180);
+    let t231 = fma(-t50, t227, t53 * t226);
+    let t232 = fma(-t53, t225, t47 * t227);
+    let t233 = fma(-t47, t226, t50 * t225);
+    let t234 = fma(-t50, t230, fma(t53, t229, fma(-t223, t227, t224 * t226)));
+    let t235 = fma(-t53, t228, fma(t47, t230, fma(-t224, t225, t222 * t227)));
+    let t236 = fma(-t47, t229, fma(t50, t228, fma(-t222, t226, t223 * t225)));
+    let t237 = fma(p.c6z, t47, fma(p.c6y, t46, fma(p.c6x, t45, t38)));
+    let t238 = fma(p.c6z, t50, fma(p.c6y, t49, fma(p.c6x, t48, t41)));
+    let t239 = fma(p.c6z, t53, fma(p.c6y, t52, fma(p.c6x, t51, t44)));
+    let t240 = fma(p.i6xz, t47, fma(p.i6xy, t46, p.i6xx * t45));
+    let t241 = fma(p.i6yz, t47, fma(p.i6yy, t46, p.i6xy * t45));
+    let t242 = fma(p.i6zz, t47, fma(p.i6yz, t46, p.i6xz * t45));
+    let t243 = fma(p.i6xz, t50, fma(p.i6xy, t49, p.i6xx * t48));
+    let t244 = fma(p.i6yz, t50, fma(p.i6yy, t49, p.i6xy * t48));
+    let t245 = fma(p.i6zz, t50, fma(p.i6yz, t49, p.i6xz * t48));
+    let t246 = fma(t47, t242, fma(t46, t241, t45 * t240));
+    let t247 = fma(t50, t242, fma(t49, t241, t48 * t240));
+    let t248 = fma(t53, t242, fma(t52, t241, t51 * t240));
+    let t249 = fma(t50, t245, fma(t49, t244, t48 * t243));
+    let t250 = fma(t53, t245, fma(t52, t244, t51 * t243));
+    let t251 = fma(
+        t53,
+        fma(p.i6zz, t53, fma(p.i6yz, t52, p.i6xz * t51)),
         fma(
-            t53,
-            fma(p.i5yz, t43, fma(p.i5yy, t53, p.i5xy * t52)),
-            t52 * fma(p.i5xz, t43, fma(p.i5xy, t53, p.i5xx * t52)),
+            t52,
+            fma(p.i6yz, t53, fma(p.i6yy, t52, p.i6xy * t51)),
+            t51 * fma(p.i6xz, t53, fma(p.i6xy, t52, p.i6xx * t51)),
         ),
     );
-    let t254 = p.m5 * t239;
-    let t255 = p.m5 * t240;
-    let t256 = p.m5 * t241;
-    let t257 = p.m5 * fma(t241, t241, fma(t240, t240, t239 * t239));
-    let t258 = fma(-t239, t254, t248) + t257;
-    let t259 = fma(-t240, t254, t249);
-    let t260 = fma(-t241, t254, t250);
-    let t261 = fma(-t240, t255, t251 + t257);
-    let t262 = fma(-t241, t255, t252);
-    let t263 = fma(-t241, t256, t253 + t257);
-    let t264 = fma(-t229, t240, fma(t228, t241, t230));
-    let t265 = fma(-t227, t241, fma(t229, t239, t231));
-    let t266 = fma(-t228, t239, fma(t227, t240, t232));
-    let t267 = t228 * t250;
-    let t268 = t229 * t249;
-    let t269 = t227 * t252;
-    let t270 = p.m5 * t264;
-    let t271 = p.m5 * t265;
-    let t272 = p.m5 * t266;
-    let t273 = p.m5 * fma(t241, t266, fma(t240, t265, t239 * t264));
-    let t274 = fma(-t54, t60, t51 * t63);
-    let t275 = fma(-t48, t63, t54 * t57);
-    let t276 = fma(-t51, t57, t48 * t60);
-    let t277 = fma(dq6, t57, t227);
-    let t278 = fma(dq6, t60, t228);
-    let t279 = fma(dq6, t63, t229);
-    let t280 = fma(dq6, t274, t230);
-    let t281 = fma(dq6, t275, t231);
-    let t282 = fma(dq6, t276, t232);
-    let t283 = fma(-t60, t279, t63 * t278);
-    let t284 = fma(-t63, t277, t57 * t279);
-    let t285 = fma(-t57, t278, t60 * t277);
-    let t286 = fma(-t60, t282, fma(t63, t281, fma(-t275, t279, t276 * t278)));
-    let t287 = fma(-t63, t280, fma(t57, t282, fma(-t276, t277, t274 * t279)));
-    let t288 = fma(-t57, t281, fma(t60, t280, fma(-t274, t278, t275 * t277)));
-    let t289 = fma(p.c6z, t57, fma(p.c6y, t56, fma(p.c6x, t55, t48)));
-    let t290 = fma(p.c6z, t60, fma(p.c6y, t59, fma(p.c6x, t58, t51)));
-    let t291 = fma(p.c6z, t63, fma(p.c6y, t62, fma(p.c6x, t61, t54)));
-    let t292 = fma(p.i6xz, t57, fma(p.i6xy, t56, p.i6xx * t55));
-    let t293 = fma(p.i6yz, t57, fma(p.i6yy, t56, p.i6xy * t55));
-    let t294 = fma(p.i6zz, t57, fma(p.i6yz, t56, p.i6xz * t55));
-    let t295 = fma(p.i6xz, t60, fma(p.i6xy, t59, p.i6xx * t58));
-    let t296 = fma(p.i6yz, t60, fma(p.i6yy, t59, p.i6xy * t58));
-    let t297 = fma(p.i6zz, t60, fma(p.i6yz, t59, p.i6xz * t58));
-    let t298 = fma(t57, t294, fma(t56, t293, t55 * t292));
-    let t299 = fma(t60, t294, fma(t59, t293, t58 * t292));
-    let t300 = fma(t63, t294, fma(t62, t293, t61 * t292));
-    let t301 = fma(t60, t297, fma(t59, t296, t58 * t295));
-    let t302 = fma(t63, t297, fma(t62, t296, t61 * t295));
-    let t303 = fma(
-        t63,
-        fma(p.i6zz, t63, fma(p.i6yz, t62, p.i6xz * t61)),
+    let t252 = p.m6 * t237;
+    let t253 = p.m6 * t238;
+    let t254 = p.m6 * t239;
+    let t255 = p.m6 * fma(t239, t239, fma(t238, t238, t237 * t237));
+    let t256 = fma(-t237, t252, t246) + t255;
+    let t257 = fma(-t238, t252, t247);
+    let t258 = fma(-t239, t252, t248);
+    let t259 = fma(-t238, t253, t249 + t255);
+    let t260 = fma(-t239, t253, t250);
+    let t261 = fma(-t239, t254, t251 + t255);
+    let t262 = fma(-t227, t238, fma(t226, t239, t228));
+    let t263 = fma(-t225, t239, fma(t227, t237, t229));
+    let t264 = fma(-t226, t237, fma(t225, t238, t230));
+    let t265 = t226 * t248;
+    let t266 = t227 * t247;
+    let t267 = t225 * t250;
+    let t268 = p.m6 * t262;
+    let t269 = p.m6 * t263;
+    let t270 = p.m6 * t264;
+    let t271 = p.m6 * fma(t239, t264, fma(t238, t263, t237 * t262));
+    let t272 = fma(-t60, t65, t61 * t64);
+    let t273 = fma(-t57, t64, t56 * t65);
+    let t274 = fma(-t56, t61, t57 * t60);
+    let t275 = fma(dq7, t56, t225);
+    let t276 = fma(dq7, t60, t226);
+    let t277 = fma(dq7, t64, t227);
+    let t278 = fma(dq7, t272, t228);
+    let t279 = fma(dq7, t273, t229);
+    let t280 = fma(dq7, t274, t230);
+    let t281 = fma(-t60, t277, t64 * t276);
+    let t282 = fma(-t64, t275, t56 * t277);
+    let t283 = fma(-t56, t276, t60 * t275);
+    let t284 = fma(-t60, t280, fma(t64, t279, fma(-t273, t277, t274 * t276)));
+    let t285 = fma(-t64, t278, fma(t56, t280, fma(-t274, t275, t272 * t277)));
+    let t286 = fma(-t56, t279, fma(t60, t278, fma(-t272, t276, t273 * t275)));
+    let t287 = fma(p.c7z, t56, fma(p.c7y, t55, fma(p.c7x, t54, t57)));
+    let t288 = fma(p.c7z, t60, fma(p.c7y, t59, fma(p.c7x, t58, t61)));
+    let t289 = fma(p.c7z, t64, fma(p.c7y, t63, fma(p.c7x, t62, t65)));
+    let t290 = fma(p.i7xz, t56, fma(p.i7xy, t55, p.i7xx * t54));
+    let t291 = fma(p.i7yz, t56, fma(p.i7yy, t55, p.i7xy * t54));
+    let t292 = fma(p.i7zz, t56, fma(p.i7yz, t55, p.i7xz * t54));
+    let t293 = fma(p.i7xz, t60, fma(p.i7xy, t59, p.i7xx * t58));
+    let t294 = fma(p.i7yz, t60, fma(p.i7yy, t59, p.i7xy * t58));
+    let t295 = fma(p.i7zz, t60, fma(p.i7yz, t59, p.i7xz * t58));
+    let t296 = fma(t56, t292, fma(t55, t291, t54 * t290));
+    let t297 = fma(t60, t292, fma(t59, t291, t58 * t290));
+    let t298 = fma(t64, t292, fma(t63, t291, t62 * t290));
+    let t299 = fma(t60, t295, fma(t59, t294, t58 * t293));
+    let t300 = fma(t64, t295, fma(t63, t294, t62 * t293));
+    let t301 = fma(
+        t64,
+        fma(p.i7zz, t64, fma(p.i7yz, t63, p.i7xz * t62)),
         fma(
-            t62,
-            fma(p.i6yz, t63, fma(p.i6yy, t62, p.i6xy * t61)),
-            t61 * fma(p.i6xz, t63, fma(p.i6xy, t62, p.i6xx * t61)),
+            t63,
+            fma(p.i7yz, t64, fma(p.i7yy, t63, p.i7xy * t62)),
+            t62 * fma(p.i7xz, t64, fma(p.i7xy, t63, p.i7xx * t62)),
         ),
     );
-    let t304 = p.m6 * t289;
-    let t305 = p.m6 * t290;
-    let t306 = p.m6 * t291;
-    let t307 = p.m6 * fma(t291, t291, fma(t290, t290, t289 * t289));
-    let t308 = fma(-t289, t304, t298) + t307;
-    let t309 = fma(-t290, t304, t299);
-    let t310 = fma(-t291, t304, t300);
-    let t311 = fma(-t290, t305, t301 + t307);
-    let t312 = fma(-t291, t305, t302);
-    let t313 = fma(-t291, t306, t303 + t307);
-    let t314 = fma(-t279, t290, fma(t278, t291, t280));
-    let t315 = fma(-t277, t291, fma(t279, t289, t281));
-    let t316 = fma(-t278, t289, fma(t277, t290, t282));
-    let t317 = t278 * t300;
-    let t318 = t279 * t299;
-    let t319 = t277 * t302;
-    let t320 = p.m6 * t314;
-    let t321 = p.m6 * t315;
-    let t322 = p.m6 * t316;
-    let t323 = p.m6 * fma(t291, t316, fma(t290, t315, t289 * t314));
-    let t324 = fma(-t70, t75, t71 * t74);
-    let t325 = fma(-t67, t74, t66 * t75);
-    let t326 = fma(-t66, t71, t67 * t70);
-    let t327 = fma(dq7, t66, t277);
-    let t328 = fma(dq7, t70, t278);
-    let t329 = fma(dq7, t74, t279);
-    let t330 = fma(dq7, t324, t280);
-    let t331 = fma(dq7, t325, t281);
-    let t332 = fma(dq7, t326, t282);
-    let t333 = fma(-t70, t329, t74 * t328);
-    let t334 = fma(-t74, t327, t66 * t329);
-    let t335 = fma(-t66, t328, t70 * t327);
-    let t336 = fma(-t70, t332, fma(t74, t331, fma(-t325, t329, t326 * t328)));
-    let t337 = fma(-t74, t330, fma(t66, t332, fma(-t326, t327, t324 * t329)));
-    let t338 = fma(-t66, t331, fma(t70, t330, fma(-t324, t328, t325 * t327)));
-    let t339 = fma(p.c7z, t66, fma(p.c7y, t65, fma(p.c7x, t64, t67)));
-    let t340 = fma(p.c7z, t70, fma(p.c7y, t69, fma(p.c7x, t68, t71)));
-    let t341 = fma(p.c7z, t74, fma(p.c7y, t73, fma(p.c7x, t72, t75)));
-    let t342 = fma(p.i7xz, t66, fma(p.i7xy, t65, p.i7xx * t64));
-    let t343 = fma(p.i7yz, t66, fma(p.i7yy, t65, p.i7xy * t64));
-    let t344 = fma(p.i7zz, t66, fma(p.i7yz, t65, p.i7xz * t64));
-    let t345 = fma(p.i7xz, t70, fma(p.i7xy, t69, p.i7xx * t68));
-    let t346 = fma(p.i7yz, t70, fma(p.i7yy, t69, p.i7xy * t68));
-    let t347 = fma(p.i7zz, t70, fma(p.i7yz, t69, p.i7xz * t68));
-    let t348 = fma(t66, t344, fma(t65, t343, t64 * t342));
-    let t349 = fma(t70, t344, fma(t69, t343, t68 * t342));
-    let t350 = fma(t74, t344, fma(t73, t343, t72 * t342));
-    let t351 = fma(t70, t347, fma(t69, t346, t68 * t345));
-    let t352 = fma(t74, t347, fma(t73, t346, t72 * t345));
-    let t353 = fma(
-        t74,
-        fma(p.i7zz, t74, fma(p.i7yz, t73, p.i7xz * t72)),
-        fma(
-            t73,
-            fma(p.i7yz, t74, fma(p.i7yy, t73, p.i7xy * t72)),
-            t72 * fma(p.i7xz, t74, fma(p.i7xy, t73, p.i7xx * t72)),
-        ),
-    );
-    let t354 = p.m7 * t339;
-    let t355 = p.m7 * t340;
-    let t356 = p.m7 * t341;
-    let t357 = p.m7 * fma(t341, t341, fma(t340, t340, t339 * t339));
-    let t358 = fma(-t339, t354, t348) + t357;
-    let t359 = fma(-t340, t354, t349);
-    let t360 = fma(-t341, t354, t350);
-    let t361 = fma(-t340, t355, t351 + t357);
-    let t362 = fma(-t341, t355, t352);
-    let t363 = fma(-t341, t356, t353 + t357);
-    let t364 = fma(-t329, t340, fma(t328, t341, t330));
-    let t365 = fma(-t327, t341, fma(t329, t339, t331));
-    let t366 = fma(-t328, t339, fma(t327, t340, t332));
-    let t367 = t328 * t350;
-    let t368 = t329 * t349;
-    let t369 = t327 * t352;
-    let t370 = p.m7 * t364;
-    let t371 = p.m7 * t365;
-    let t372 = p.m7 * t366;
-    let t373 = p.m7 * fma(t341, t366, fma(t340, t365, t339 * t364));
-    let t374 = fma(-2.0 * t339, t370, fma(2.0, t373, fma(-2.0, t368, 2.0 * t367)));
-    let t0_f = fma(-t329, t351, fma(t328, t352, fma(-t327, t350, t329 * t348)));
-    let t375 = fma(-t339, t371, fma(-t340, t370, t0_f));
-    let t1_f = fma(-t329, t352, fma(t328, t353, fma(-t328, t348, t327 * t349)));
-    let t376 = fma(-t339, t372, fma(-t341, t370, t1_f));
-    let t377 = fma(-2.0 * t340, t371, fma(2.0, t373, fma(-2.0, t369, 2.0 * t368)));
-    let t2_f = fma(-t327, t353, fma(t329, t350, fma(-t328, t349, t327 * t351)));
-    let t378 = fma(-t340, t372, fma(-t341, t371, t2_f));
-    let t379 = fma(-2.0 * t341, t372, fma(2.0, t373, fma(-2.0, t367, 2.0 * t369)));
-    let t3_f = fma(t332, t355, fma(t329, t360, fma(t328, t359, t327 * t358)));
-    let t380 = fma(-t331, t356, t3_f);
-    let t4_f = fma(t330, t356, fma(t329, t362, fma(t328, t361, t327 * t359)));
-    let t381 = fma(-t332, t354, t4_f);
-    let t5_f = fma(t331, t354, fma(t329, t363, fma(t328, t362, t327 * t360)));
-    let t382 = fma(-t330, t355, t5_f);
-    let t383 = fma(t328, t356, fma(-t329, t355, p.m7 * t330));
-    let t384 = fma(t329, t354, fma(-t327, t356, p.m7 * t331));
-    let t385 = fma(t327, t355, fma(-t328, t354, p.m7 * t332));
-    let t6_f = fma(t326, t355, fma(t74, t360, fma(t70, t359, t66 * t358)));
-    let t386 = fma(-t325, t356, t6_f);
-    let t7_f = fma(t324, t356, fma(t74, t362, fma(t70, t361, t66 * t359)));
-    let t387 = fma(-t326, t354, t7_f);
-    let t8_f = fma(t325, t354, fma(t74, t363, fma(t70, t362, t66 * t360)));
-    let t388 = fma(-t324, t355, t8_f);
-    let t389 = fma(t70, t356, fma(-t74, t355, p.m7 * t324));
-    let t390 = fma(t74, t354, fma(-t66, t356, p.m7 * t325));
-    let t391 = fma(t66, t355, fma(-t70, t354, p.m7 * t326));
-    let t392 = t66 * t374;
-    let t393 = t70 * t375;
-    let t394 = t74 * t376;
-    let t395 = t66 * t375;
-    let t396 = t70 * t377;
-    let t397 = t74 * t378;
-    let t398 = t66 * t376;
-    let t399 = t70 * t378;
-    let t400 = t74 * t379;
-    let t401 = t326 * t371;
-    let t402 = t325 * t372;
-    let t403 = t324 * t372;
-    let t404 = t326 * t370;
-    let t405 = t325 * t370;
-    let t406 = t324 * t371;
-    let t407 = t74 * t371;
-    let t408 = t70 * t372;
-    let t409 = t66 * t372;
-    let t410 = t74 * t370;
-    let t411 = t70 * t370;
-    let t412 = t66 * t371;
-    let t413 = t70 * t382;
-    let t414 = t74 * t381;
-    let t415 = t74 * t380;
-    let t416 = t66 * t382;
-    let t417 = t66 * t381;
-    let t418 = t70 * t380;
-    let t419 = t325 * t385;
-    let t420 = t326 * t384;
-    let t421 = t326 * t383;
-    let t422 = t324 * t385;
-    let t423 = t324 * t384;
-    let t424 = t325 * t383;
-    let t425 = t70 * t385;
-    let t426 = t74 * t384;
-    let t427 = t74 * t383;
-    let t428 = t66 * t385;
-    let t429 = t66 * t384;
-    let t430 = t70 * t383;
-    let t9_f = fma(t338, t355, fma(t335, t360, fma(t334, t359, t333 * t358)));
-    let t10_f = fma(0.5, t393, fma(0.5, t392, fma(-t337, t356, t9_f)));
-    let t11_f = fma(-0.5, t402, fma(0.5, t401, fma(0.5, t394, t10_f)));
-    let t12_f = fma(0.5, t419, fma(-0.5, t414, fma(0.5, t413, t11_f)));
-    let t431 = fma(-0.5, t420, t12_f);
-    let t13_f = fma(t336, t356, fma(t335, t362, fma(t334, t361, t333 * t359)));
-    let t14_f = fma(0.5, t396, fma(0.5, t395, fma(-t338, t354, t13_f)));
-    let t15_f = fma(-0.5, t404, fma(0.5, t403, fma(0.5, t397, t14_f)));
-    let t16_f = fma(0.5, t421, fma(-0.5, t416, fma(0.5, t415, t15_f)));
-    let t432 = fma(-0.5, t422, t16_f);
-    let t17_f = fma(t337, t354, fma(t335, t363, fma(t334, t362, t333 * t360)));
-    let t18_f = fma(0.5, t399, fma(0.5, t398, fma(-t336, t355, t17_f)));
-    let t19_f = fma(-0.5, t406, fma(0.5, t405, fma(0.5, t400, t18_f)));
-    let t20_f = fma(0.5, t423, fma(-0.5, t418, fma(0.5, t417, t19_f)));
-    let t433 = fma(-0.5, t424, t20_f);
-    let t21_f = fma(-0.5, t407, fma(t334, t356, fma(-t335, t355, p.m7 * t336)));
-    let t434 = fma(-0.5, t426, fma(0.5, t425, fma(0.5, t408, t21_f)));
-    let t22_f = fma(-0.5, t409, fma(t335, t354, fma(-t333, t356, p.m7 * t337)));
-    let t435 = fma(-0.5, t428, fma(0.5, t427, fma(0.5, t410, t22_f)));
-    let t23_f = fma(-0.5, t411, fma(t333, t355, fma(-t334, t354, p.m7 * t338)));
-    let t436 = fma(-0.5, t430, fma(0.5, t429, fma(0.5, t412, t23_f)));
-    let t24_f = fma(0.5, t401, fma(0.5, t394, fma(0.5, t393, 0.5 * t392)));
-    let t25_f = fma(0.5, t414, fma(-0.5, t413, fma(-0.5, t402, t24_f)));
-    let t437 = fma(0.5, t420, fma(-0.5, t419, t25_f));
-    let t26_f = fma(0.5, t403, fma(0.5, t397, fma(0.5, t396, 0.5 * t395)));
-    let t27_f = fma(0.5, t416, fma(-0.5, t415, fma(-0.5, t404, t26_f)));
-    let t438 = fma(0.5, t422, fma(-0.5, t421, t27_f));
-    let t28_f = fma(0.5, t405, fma(0.5, t400, fma(0.5, t399, 0.5 * t398)));
-    let t29_f = fma(0.5, t418, fma(-0.5, t417, fma(-0.5, t406, t28_f)));
-    let t439 = fma(0.5, t424, fma(-0.5, t423, t29_f));
-    let t440 = fma(0.5, t426, fma(-0.5, t425, fma(-0.5, t407, 0.5 * t408)));
-    let t441 = fma(0.5, t428, fma(-0.5, t427, fma(-0.5, t409, 0.5 * t410)));
-    let t442 = fma(0.5, t430, fma(-0.5, t429, fma(-0.5, t411, 0.5 * t412)));
-    let t443 = p.m6 + p.m7;
-    let t444 = t304 + t354;
-    let t445 = t305 + t355;
-    let t446 = t306 + t356;
-    let t447 = t308 + t358;
-    let t448 = t309 + t359;
-    let t449 = t310 + t360;
-    let t450 = t311 + t361;
-    let t451 = t312 + t362;
-    let t452 = t313 + t363;
-    let t453 = t320 + t370;
-    let t454 = t321 + t371;
-    let t455 = t322 + t372;
-    let t456 = fma(-2.0 * t289, t320, fma(2.0, t323, fma(-2.0, t318, 2.0 * t317)))
-        + t374;
-    let t30_f = fma(-t279, t301, fma(t278, t302, fma(-t277, t300, t279 * t298)));
-    let t457 = fma(-t289, t321, fma(-t290, t320, t30_f)) + t375;
-    let t31_f = fma(-t279, t302, fma(t278, t303, fma(-t278, t298, t277 * t299)));
-    let t458 = fma(-t289, t322, fma(-t291, t320, t31_f)) + t376;
-    let t459 = fma(-2.0 * t290, t321, fma(2.0, t323, fma(-2.0, t319, 2.0 * t318)))
-        + t377;
-    let t32_f = fma(-t277, t303, fma(t279, t300, fma(-t278, t299, t277 * t301)));
-    let t460 = fma(-t290, t322, fma(-t291, t321, t32_f)) + t378;
-    let t461 = fma(-2.0 * t291, t322, fma(2.0, t323, fma(-2.0, t317, 2.0 * t319)))
-        + t379;
-    let t33_f = fma(t282, t305, fma(t279, t310, fma(t278, t309, t277 * t308)));
-    let t462 = fma(-t281, t306, t33_f) + t380;
-    let t34_f = fma(t280, t306, fma(t279, t312, fma(t278, t311, t277 * t309)));
-    let t463 = fma(-t282, t304, t34_f) + t381;
-    let t35_f = fma(t281, t304, fma(t279, t313, fma(t278, t312, t277 * t310)));
-    let t464 = fma(-t280, t305, t35_f) + t382;
-    let t465 = fma(t278, t306, fma(-t279, t305, p.m6 * t280)) + t383;
-    let t466 = fma(t279, t304, fma(-t277, t306, p.m6 * t281)) + t384;
-    let t467 = fma(t277, t305, fma(-t278, t304, p.m6 * t282)) + t385;
-    let t36_f = fma(t276, t445, fma(t63, t449, fma(t60, t448, t57 * t447)));
-    let t468 = fma(-t275, t446, t36_f);
-    let t37_f = fma(t274, t446, fma(t63, t451, fma(t60, t450, t57 * t448)));
-    let t469 = fma(-t276, t444, t37_f);
-    let t38_f = fma(t275, t444, fma(t63, t452, fma(t60, t451, t57 * t449)));
-    let t470 = fma(-t274, t445, t38_f);
-    let t471 = fma(t60, t446, fma(-t63, t445, t274 * t443));
-    let t472 = fma(t63, t444, fma(-t57, t446, t275 * t443));
-    let t473 = fma(t57, t445, fma(-t60, t444, t276 * t443));
-    let t474 = t57 * t456;
-    let t475 = t60 * t457;
-    let t476 = t63 * t458;
-    let t477 = t57 * t457;
-    let t478 = t60 * t459;
-    let t479 = t63 * t460;
-    let t480 = t57 * t458;
-    let t481 = t60 * t460;
-    let t482 = t63 * t461;
-    let t483 = t276 * t454;
-    let t484 = t275 * t455;
-    let t485 = t274 * t455;
-    let t486 = t276 * t453;
-    let t487 = t275 * t453;
-    let t488 = t274 * t454;
-    let t489 = t63 * t454;
-    let t490 = t60 * t455;
-    let t491 = t57 * t455;
-    let t492 = t63 * t453;
-    let t493 = t60 * t453;
-    let t494 = t57 * t454;
-    let t495 = t60 * t464;
-    let t496 = t63 * t463;
-    let t497 = t63 * t462;
-    let t498 = t57 * t464;
-    let t499 = t57 * t463;
-    let t500 = t60 * t462;
-    let t501 = t275 * t467;
-    let t502 = t276 * t466;
-    let t503 = t276 * t465;
-    let t504 = t274 * t467;
-    let t505 = t274 * t466;
-    let t506 = t275 * t465;
-    let t507 = t60 * t467;
-    let t508 = t63 * t466;
-    let t509 = t63 * t465;
-    let t510 = t57 * t467;
-    let t511 = t57 * t466;
-    let t512 = t60 * t465;
-    let t39_f = fma(t288, t445, fma(t285, t449, fma(t284, t448, t283 * t447)));
-    let t40_f = fma(0.5, t475, fma(0.5, t474, fma(-t287, t446, t39_f)));
-    let t41_f = fma(-0.5, t484, fma(0.5, t483, fma(0.5, t476, t40_f)));
-    let t42_f = fma(0.5, t501, fma(-0.5, t496, fma(0.5, t495, t41_f)));
-    let t513 = fma(-0.5, t502, t42_f);
-    let t43_f = fma(t286, t446, fma(t285, t451, fma(t284, t450, t283 * t448)));
-    let t44_f = fma(0.5, t478, fma(0.5, t477, fma(-t288, t444, t43_f)));
-    let t45_f = fma(-0.5, t486, fma(0.5, t485, fma(0.5, t479, t44_f)));
-    let t46_f = fma(0.5, t503, fma(-0.5, t498, fma(0.5, t497, t45_f)));
-    let t514 = fma(-0.5, t504, t46_f);
-    let t47_f = fma(t287, t444, fma(t285, t452, fma(t284, t451, t283 * t449)));
-    let t48_f = fma(0.5, t481, fma(0.5, t480, fma(-t286, t445, t47_f)));
-    let t49_f = fma(-0.5, t488, fma(0.5, t487, fma(0.5, t482, t48_f)));
-    let t50_f = fma(0.5, t505, fma(-0.5, t500, fma(0.5, t499, t49_f)));
-    let t515 = fma(-0.5, t506, t50_f);
-    let t51_f = fma(-0.5, t489, fma(t284, t446, fma(-t285, t445, t286 * t443)));
-    let t516 = fma(-0.5, t508, fma(0.5, t507, fma(0.5, t490, t51_f)));
-    let t52_f = fma(-0.5, t491, fma(t285, t444, fma(-t283, t446, t287 * t443)));
-    let t517 = fma(-0.5, t510, fma(0.5, t509, fma(0.5, t492, t52_f)));
-    let t53_f = fma(-0.5, t493, fma(t283, t445, fma(-t284, t444, t288 * t443)));
-    let t518 = fma(-0.5, t512, fma(0.5, t511, fma(0.5, t494, t53_f)));
-    let t54_f = fma(0.5, t483, fma(0.5, t476, fma(0.5, t475, 0.5 * t474)));
-    let t55_f = fma(0.5, t496, fma(-0.5, t495, fma(-0.5, t484, t54_f)));
-    let t519 = fma(0.5, t502, fma(-0.5, t501, t55_f));
-    let t56_f = fma(0.5, t485, fma(0.5, t479, fma(0.5, t478, 0.5 * t477)));
-    let t57_f = fma(0.5, t498, fma(-0.5, t497, fma(-0.5, t486, t56_f)));
-    let t520 = fma(0.5, t504, fma(-0.5, t503, t57_f));
-    let t58_f = fma(0.5, t487, fma(0.5, t482, fma(0.5, t481, 0.5 * t480)));
-    let t59_f = fma(0.5, t500, fma(-0.5, t499, fma(-0.5, t488, t58_f)));
-    let t521 = fma(0.5, t506, fma(-0.5, t505, t59_f));
-    let t522 = fma(0.5, t508, fma(-0.5, t507, fma(-0.5, t489, 0.5 * t490)));
-    let t523 = fma(0.5, t510, fma(-0.5, t509, fma(-0.5, t491, 0.5 * t492)));
-    let t524 = fma(0.5, t512, fma(-0.5, t511, fma(-0.5, t493, 0.5 * t494)));
-    let t525 = p.m5 + t443;
-    let t526 = t254 + t444;
-    let t527 = t255 + t445;
-    let t528 = t256 + t446;
-    let t529 = t258 + t447;
-    let t530 = t259 + t448;
-    let t531 = t260 + t449;
-    let t532 = t261 + t450;
-    let t533 = t262 + t451;
-    let t534 = t263 + t452;
-    let t535 = t270 + t453;
-    let t536 = t271 + t454;
-    let t537 = t272 + t455;
-    let t538 = fma(-2.0 * t239, t270, fma(2.0, t273, fma(-2.0, t268, 2.0 * t267)))
-        + t456;
-    let t60_f = fma(-t229, t251, fma(t228, t252, fma(-t227, t250, t229 * t248)));
-    let t539 = fma(-t239, t271, fma(-t240, t270, t60_f)) + t457;
-    let t61_f = fma(-t229, t252, fma(t228, t253, fma(-t228, t248, t227 * t249)));
-    let t540 = fma(-t239, t272, fma(-t241, t270, t61_f)) + t458;
-    let t541 = fma(-2.0 * t240, t271, fma(2.0, t273, fma(-2.0, t269, 2.0 * t268)))
-        + t459;
-    let t62_f = fma(-t227, t253, fma(t229, t250, fma(-t228, t249, t227 * t251)));
-    let t542 = fma(-t240, t272, fma(-t241, t271, t62_f)) + t460;
-    let t543 = fma(-2.0 * t241, t272, fma(2.0, t273, fma(-2.0, t267, 2.0 * t269)))
-        + t461;
-    let t63_f = fma(t232, t255, fma(t229, t260, fma(t228, t259, t227 * t258)));
-    let t544 = fma(-t231, t256, t63_f) + t462;
-    let t64_f = fma(t230, t256, fma(t229, t262, fma(t228, t261, t227 * t259)));
-    let t545 = fma(-t232, t254, t64_f) + t463;
-    let t65_f = fma(t231, t254, fma(t229, t263, fma(t228, t262, t227 * t260)));
-    let t546 = fma(-t230, t255, t65_f) + t464;
-    let t547 = fma(t228, t256, fma(-t229, t255, p.m5 * t230)) + t465;
-    let t548 = fma(t229, t254, fma(-t227, t256, p.m5 * t231)) + t466;
-    let t549 = fma(t227, t255, fma(-t228, t254, p.m5 * t232)) + t467;
-    let t66_f = fma(t226, t527, fma(t43, t531, fma(t39, t530, t35 * t529)));
-    let t550 = fma(-t225, t528, t66_f);
-    let t67_f = fma(t224, t528, fma(t43, t533, fma(t39, t532, t35 * t530)));
-    let t551 = fma(-t226, t526, t67_f);
-    let t68_f = fma(t225, t526, fma(t43, t534, fma(t39, t533, t35 * t531)));
-    let t552 = fma(-t224, t527, t68_f);
-    let t553 = fma(t39, t528, fma(-t43, t527, t224 * t525));
-    let t554 = fma(t43, t526, fma(-t35, t528, t225 * t525));
-    let t555 = fma(t35, t527, fma(-t39, t526, t226 * t525));
-    let t556 = t35 * t538;
-    let t557 = t39 * t539;
-    let t558 = t43 * t540;
-    let t559 = t35 * t539;
-    let t560 = t39 * t541;
-    let t561 = t43 * t542;
-    let t562 = t35 * t540;
-    let t563 = t39 * t542;
-    let t564 = t43 * t543;
-    let t565 = t226 * t536;
-    let t566 = t225 * t537;
-    let t567 = t224 * t537;
-    let t568 = t226 * t535;
-    let t569 = t225 * t535;
-    let t570 = t224 * t536;
-    let t571 = t43 * t536;
-    let t572 = t39 * t537;
-    let t573 = t35 * t537;
-    let t574 = t43 * t535;
-    let t575 = t39 * t535;
-    let t576 = t35 * t536;
-    let t577 = t39 * t546;
-    let t578 = t43 * t545;
-    let t579 = t43 * t544;
-    let t580 = t35 * t546;
-    let t581 = t35 * t545;
-    let t582 = t39 * t544;
-    let t583 = t225 * t549;
-    let t584 = t226 * t548;
-    let t585 = t226 * t547;
-    let t586 = t224 * t549;
-    let t587 = t224 * t548;
-    let t588 = t225 * t547;
-    let t589 = t39 * t549;
-    let t590 = t43 * t548;
-    let t591 = t43 * t547;
-    let t592 = t35 * t549;
-    let t593 = t35 * t548;
-    let t594 = t39 * t547;
-    let t69_f = fma(t238, t527, fma(t235, t531, fma(t234, t530, t233 * t529)));
-    let t70_f = fma(0.5, t557, fma(0.5, t556, fma(-t237, t528, t69_f)));
-    let t71_f = fma(-0.5, t566, fma(0.5, t565, fma(0.5, t558, t70_f)));
-    let t72_f = fma(0.5, t583, fma(-0.5, t578, fma(0.5, t577, t71_f)));
-    let t595 = fma(-0.5, t584, t72_f);
-    let t73_f = fma(t236, t528, fma(t235, t533, fma(t234, t532, t233 * t530)));
-    let t74_f = fma(0.5, t560, fma(0.5, t559, fma(-t238, t526, t73_f)));
-    let t75_f = fma(-0.5, t568, fma(0.5, t567, fma(0.5, t561, t74_f)));
-    let t76_f = fma(0.5, t585, fma(-0.5, t580, fma(0.5, t579, t75_f)));
-    let t596 = fma(-0.5, t586, t76_f);
-    let t77_f = fma(t237, t526, fma(t235, t534, fma(t234, t533, t233 * t531)));
-    let t78_f = fma(0.5, t563, fma(0.5, t562, fma(-t236, t527, t77_f)));
-    let t79_f = fma(-0.5, t570, fma(0.5, t569, fma(0.5, t564, t78_f)));
-    let t80_f = fma(0.5, t587, fma(-0.5, t582, fma(0.5, t581, t79_f)));
-    let t597 = fma(-0.5, t588, t80_f);
-    let t81_f = fma(-0.5, t571, fma(t234, t528, fma(-t235, t527, t236 * t525)));
-    let t598 = fma(-0.5, t590, fma(0.5, t589, fma(0.5, t572, t81_f)));
-    let t82_f = fma(-0.5, t573, fma(t235, t526, fma(-t233, t528, t237 * t525)));
-    let t599 = fma(-0.5, t592, fma(0.5, t591, fma(0.5, t574, t82_f)));
-    let t83_f = fma(-0.5, t575, fma(t233, t527, fma(-t234, t526, t238 * t525)));
-    let t600 = fma(-0.5, t594, fma(0.5, t593, fma(0.5, t576, t83_f)));
-    let t84_f = fma(0.5, t565, fma(0.5, t558, fma(0.5, t557, 0.5 * t556)));
-    let t85_f = fma(0.5, t578, fma(-0.5, t577, fma(-0.5, t566, t84_f)));
-    let t601 = fma(0.5, t584, fma(-0.5, t583, t85_f));
-    let t86_f = fma(0.5, t567, fma(0.5, t561, fma(0.5, t560, 0.5 * t559)));
-    let t87_f = fma(0.5, t580, fma(-0.5, t579, fma(-0.5, t568, t86_f)));
-    let t602 = fma(0.5, t586, fma(-0.5, t585, t87_f));
-    let t88_f = fma(0.5, t569, fma(0.5, t564, fma(0.5, t563, 0.5 * t562)));
-    let t89_f = fma(0.5, t582, fma(-0.5, t581, fma(-0.5, t570, t88_f)));
-    let t603 = fma(0.5, t588, fma(-0.5, t587, t89_f));
-    let t604 = fma(0.5, t590, fma(-0.5, t589, fma(-0.5, t571, 0.5 * t572)));
-    let t605 = fma(0.5, t592, fma(-0.5, t591, fma(-0.5, t573, 0.5 * t574)));
-    let t606 = fma(0.5, t594, fma(-0.5, t593, fma(-0.5, t575, 0.5 * t576)));
-    let t607 = p.m4 + t525;
-    let t608 = t204 + t526;
-    let t609 = t205 + t527;
-    let t610 = t206 + t528;
-    let t611 = t208 + t529;
-    let t612 = t209 + t530;
-    let t613 = t210 + t531;
-    let t614 = t211 + t532;
-    let t615 = t212 + t533;
-    let t616 = t213 + t534;
-    let t617 = t220 + t535;
-    let t618 = t221 + t536;
-    let t619 = t222 + t537;
-    let t620 = fma(-2.0 * t189, t220, fma(2.0, t223, fma(-2.0, t218, 2.0 * t217)))
-        + t538;
-    let t90_f = fma(-t179, t201, fma(t178, t202, fma(-t177, t200, t179 * t198)));
-    let t621 = fma(-t189, t221, fma(-t190, t220, t90_f)) + t539;
-    let t91_f = fma(-t179, t202, fma(t178, t203, fma(-t178, t198, t177 * t199)));
-    let t622 = fma(-t189, t222, fma(-t191, t220, t91_f)) + t540;
-    let t623 = fma(-2.0 * t190, t221, fma(2.0, t223, fma(-2.0, t219, 2.0 * t218)))
-        + t541;
-    let t92_f = fma(-t177, t203, fma(t179, t200, fma(-t178, t199, t177 * t201)));
-    let t624 = fma(-t190, t222, fma(-t191, t221, t92_f)) + t542;
-    let t625 = fma(-2.0 * t191, t222, fma(2.0, t223, fma(-2.0, t217, 2.0 * t219)))
-        + t543;
-    let t93_f = fma(t182, t205, fma(t179, t210, fma(t178, t209, t177 * t208)));
-    let t626 = fma(-t181, t206, t93_f) + t544;
-    let t94_f = fma(t180, t206, fma(t179, t212, fma(t178, t211, t177 * t209)));
-    let t627 = fma(-t182, t204, t94_f) + t545;
-    let t95_f = fma(t181, t204, fma(t179, t213, fma(t178, t212, t177 * t210)));
-    let t628 = fma(-t180, t205, t95_f) + t546;
-    let t629 = fma(t178, t206, fma(-t179, t205, p.m4 * t180)) + t547;
-    let t630 = fma(t179, t204, fma(-t177, t206, p.m4 * t181)) + t548;
-    let t631 = fma(t177, t205, fma(-t178, t204, p.m4 * t182)) + t549;
-    let t96_f = fma(t176, t609, fma(t44, t613, fma(t40, t612, t36 * t611)));
-    let t632 = fma(-t175, t610, t96_f);
-    let t97_f = fma(t174, t610, fma(t44, t615, fma(t40, t614, t36 * t612)));
-    let t633 = fma(-t176, t608, t97_f);
-    let t98_f = fma(t175, t608, fma(t44, t616, fma(t40, t615, t36 * t613)));
-    let t634 = fma(-t174, t609, t98_f);
-    let t635 = fma(t40, t610, fma(-t44, t609, t174 * t607));
-    let t636 = fma(t44, t608, fma(-t36, t610, t175 * t607));
-    let t637 = fma(t36, t609, fma(-t40, t608, t176 * t607));
-    let t638 = t36 * t620;
-    let t639 = t40 * t621;
-    let t640 = t44 * t622;
-    let t641 = t36 * t621;
-    let t642 = t40 * t623;
-    let t643 = t44 * t624;
-    let t644 = t36 * t622;
-    let t645 = t40 * t624;
-    let t646 = t44 * t625;
-    let t647 = t176 * t618;
-    let t648 = t175 * t619;
-    let t649 = t174 * t619;
-    let t650 = t176 * t617;
-    let t651 = t175 * t617;
-    let t652 = t174 * t618;
-    let t653 = t44 * t618;
-    let t654 = t40 * t619;
-    let t655 = t36 * t619;
-    let t656 = t44 * t617;
-    let t657 = t40 * t617;
-    let t658 = t36 * t618;
-    let t659 = t40 * t628;
-    let t660 = t44 * t627;
-    let t661 = t44 * t626;
-    let t662 = t36 * t628;
-    let t663 = t36 * t627;
-    let t664 = t40 * t626;
-    let t665 = t175 * t631;
-    let t666 = t176 * t630;
-    let t667 = t176 * t629;
-    let t668 = t174 * t631;
-    let t669 = t174 * t630;
-    let t670 = t175 * t629;
-    let t671 = t40 * t631;
-    let t672 = t44 * t630;
-    let t673 = t44 * t629;
-    let t674 = t36 * t631;
-    let t675 = t36 * t630;
-    let t676 = t40 * t629;
-    let t99_f = fma(t188, t609, fma(t185, t613, fma(t184, t612, t183 * t611)));
-    let t100_f = fma(0.5, t639, fma(0.5, t638, fma(-t187, t610, t99_f)));
-    let t101_f = fma(-0.5, t648, fma(0.5, t647, fma(0.5, t640, t100_f)));
-    let t102_f = fma(0.5, t665, fma(-0.5, t660, fma(0.5, t659, t101_f)));
-    let t677 = fma(-0.5, t666, t102_f);
-    let t103_f = fma(t186, t610, fma(t185, t615, fma(t184, t614, t183 * t612)));
-    let t104_f = fma(0.5, t642, fma(0.5, t641, fma(-t188, t608, t103_f)));
-    let t105_f = fma(-0.5, t650, fma(0.5, t649, fma(0.5, t643, t104_f)));
-    let t106_f = fma(0.5, t667, fma(-0.5, t662, fma(0.5, t661, t105_f)));
-    let t678 = fma(-0.5, t668, t106_f);
-    let t107_f = fma(t187, t608, fma(t185, t616, fma(t184, t615, t183 * t613)));
-    let t108_f = fma(0.5, t645, fma(0.5, t644, fma(-t186, t609, t107_f)));
-    let t109_f = fma(-0.5, t652, fma(0.5, t651, fma(0.5, t646, t108_f)));
-    let t110_f = fma(0.5, t669, fma(-0.5, t664, fma(0.5, t663, t109_f)));
-    let t679 = fma(-0.5, t670, t110_f);
-    let t111_f = fma(-0.5, t653, fma(t184, t610, fma(-t185, t609, t186 * t607)));
-    let t680 = fma(-0.5, t672, fma(0.5, t671, fma(0.5, t654, t111_f)));
-    let t112_f = fma(-0.5, t655, fma(t185, t608, fma(-t183, t610, t187 * t607)));
-    let t681 = fma(-0.5, t674, fma(0.5, t673, fma(0.5, t656, t112_f)));
-    let t113_f = fma(0.5, t647, fma(0.5, t640, fma(0.5, t639, 0.5 * t638)));
-    let t114_f = fma(0.5, t660, fma(-0.5, t659, fma(-0.5, t648, t113_f)));
-    let t682 = fma(0.5, t666, fma(-0.5, t665, t114_f));
-    let t115_f = fma(0.5, t649, fma(0.5, t643, fma(0.5, t642, 0.5 * t641)));
-    let t116_f = fma(0.5, t662, fma(-0.5, t661, fma(-0.5, t650, t115_f)));
-    let t683 = fma(0.5, t668, fma(-0.5, t667, t116_f));
-    let t117_f = fma(0.5, t651, fma(0.5, t646, fma(0.5, t645, 0.5 * t644)));
-    let t118_f = fma(0.5, t664, fma(-0.5, t663, fma(-0.5, t652, t117_f)));
-    let t684 = fma(0.5, t670, fma(-0.5, t669, t118_f));
-    let t685 = fma(0.5, t672, fma(-0.5, t671, fma(-0.5, t653, 0.5 * t654)));
-    let t686 = fma(0.5, t674, fma(-0.5, t673, fma(-0.5, t655, 0.5 * t656)));
-    let t687 = fma(0.5, t676, fma(-0.5, t675, fma(-0.5, t657, 0.5 * t658)));
-    let t688 = p.m3 + t607;
-    let t689 = t154 + t608;
-    let t690 = t155 + t609;
-    let t691 = t156 + t610;
-    let t692 = t158 + t611;
-    let t693 = t159 + t612;
-    let t694 = t160 + t613;
-    let t695 = t161 + t614;
-    let t696 = t162 + t615;
-    let t697 = t163 + t616;
-    let t698 = t170 + t617;
-    let t699 = t171 + t618;
-    let t700 = t172 + t619;
-    let t701 = fma(-2.0 * t139, t170, fma(2.0, t173, fma(-2.0, t168, 2.0 * t167)))
-        + t620;
-    let t119_f = fma(-t129, t151, fma(t128, t152, fma(-t127, t150, t129 * t148)));
-    let t702 = fma(-t139, t171, fma(-t140, t170, t119_f)) + t621;
-    let t120_f = fma(-t129, t152, fma(t128, t153, fma(-t128, t148, t127 * t149)));
-    let t703 = fma(-t139, t172, fma(-t141, t170, t120_f)) + t622;
-    let t704 = fma(-2.0 * t140, t171, fma(2.0, t173, fma(-2.0, t169, 2.0 * t168)))
-        + t623;
-    let t121_f = fma(-t127, t153, fma(t129, t150, fma(-t128, t149, t127 * t151)));
-    let t705 = fma(-t140, t172, fma(-t141, t171, t121_f)) + t624;
-    let t706 = fma(-2.0 * t141, t172, fma(2.0, t173, fma(-2.0, t167, 2.0 * t169)))
-        + t625;
-    let t122_f = fma(t132, t155, fma(t129, t160, fma(t128, t159, t127 * t158)));
-    let t707 = fma(-t131, t156, t122_f) + t626;
-    let t123_f = fma(t130, t156, fma(t129, t162, fma(t128, t161, t127 * t159)));
-    let t708 = fma(-t132, t154, t123_f) + t627;
-    let t124_f = fma(t131, t154, fma(t129, t163, fma(t128, t162, t127 * t160)));
-    let t709 = fma(-t130, t155, t124_f) + t628;
-    let t710 = fma(t128, t156, fma(-t129, t155, p.m3 * t130)) + t629;
-    let t711 = fma(t129, t154, fma(-t127, t156, p.m3 * t131)) + t630;
-    let t712 = fma(t127, t155, fma(-t128, t154, p.m3 * t132)) + t631;
-    let t125_f = fma(t126, t690, fma(t32, t694, fma(t28, t693, t24 * t692)));
-    let t713 = fma(-t125, t691, t125_f);
-    let t126_f = fma(t124, t691, fma(t32, t696, fma(t28, t695, t24 * t693)));
-    let t714 = fma(-t126, t689, t126_f);
-    let t127_f = fma(t125, t689, fma(t32, t697, fma(t28, t696, t24 * t694)));
-    let t715 = fma(-t124, t690, t127_f);
-    let t716 = fma(t28, t691, fma(-t32, t690, t124 * t688));
-    let t717 = fma(t32, t689, fma(-t24, t691, t125 * t688));
-    let t718 = fma(t24, t690, fma(-t28, t689, t126 * t688));
-    let t719 = t24 * t701;
-    let t720 = t28 * t702;
-    let t721 = t32 * t703;
-    let t722 = t24 * t702;
-    let t723 = t28 * t704;
-    let t724 = t32 * t705;
-    let t725 = t24 * t703;
-    let t726 = t28 * t705;
-    let t727 = t32 * t706;
-    let t728 = t126 * t699;
-    let t729 = t125 * t700;
-    let t730 = t124 * t700;
-    let t731 = t126 * t698;
-    let t732 = t125 * t698;
-    let t733 = t124 * t699;
-    let t734 = t32 * t699;
-    let t735 = t28 * t700;
-    let t736 = t24 * t700;
-    let t737 = t32 * t698;
-    let t738 = t28 * t709;
-    let t739 = t32 * t708;
-    let t740 = t32 * t707;
-    let t741 = t24 * t709;
-    let t742 = t24 * t708;
-    let t743 = t28 * t707;
-    let t744 = t125 * t712;
-    let t745 = t126 * t711;
-    let t746 = t126 * t710;
-    let t747 = t124 * t712;
-    let t748 = t124 * t711;
-    let t749 = t125 * t710;
-    let t750 = t28 * t712;
-    let t751 = t32 * t711;
-    let t752 = t32 * t710;
-    let t753 = t24 * t712;
-    let t128_f = fma(0.5, t728, fma(0.5, t721, fma(0.5, t720, 0.5 * t719)));
-    let t129_f = fma(0.5, t739, fma(-0.5, t738, fma(-0.5, t729, t128_f)));
-    let t754 = fma(0.5, t745, fma(-0.5, t744, t129_f));
-    let t130_f = fma(0.5, t730, fma(0.5, t724, fma(0.5, t723, 0.5 * t722)));
-    let t131_f = fma(0.5, t741, fma(-0.5, t740, fma(-0.5, t731, t130_f)));
-    let t755 = fma(0.5, t747, fma(-0.5, t746, t131_f));
-    let t132_f = fma(0.5, t732, fma(0.5, t727, fma(0.5, t726, 0.5 * t725)));
-    let t133_f = fma(0.5, t743, fma(-0.5, t742, fma(-0.5, t733, t132_f)));
-    let t756 = fma(0.5, t749, fma(-0.5, t748, t133_f));
-    let t757 = fma(0.5, t751, fma(-0.5, t750, fma(-0.5, t734, 0.5 * t735)));
-    let t758 = fma(0.5, t753, fma(-0.5, t752, fma(-0.5, t736, 0.5 * t737)));
-    let t759 = p.m2 + t688;
-    let t760 = t104 + t689;
-    let t761 = t105 + t690;
-    let t762 = t106 + t691;
-    let t763 = t109 + t693;
-    let t764 = t110 + t694;
-    let t765 = t112 + t696;
-    let t766 = t122 + t700;
-    let t134_f = fma(-dq1, t101, fma(t81, t102, fma(-t80, t100, dq1 * t98)));
-    let t767 = fma(-t90, t121, fma(-t91, t120, t134_f)) + t702;
-    let t135_f = fma(t83, t104, fma(dq1, t113, fma(t81, t112, t80 * t110)));
-    let t768 = fma(-t82, t105, t135_f) + t709;
-    let t769 = fma(-t81, t104, t80 * t105) + t712;
-    let t136_f = fma(-dq1, t102, fma(t81, t103, fma(-t81, t98, t80 * t99)));
-    let t770 = t14 * (fma(-t90, t122, fma(-t92, t120, t136_f)) + t703);
-    let t137_f = fma(-t80, t103, fma(dq1, t100, fma(-t81, t99, t80 * t101)));
-    let t771 = t13 * (fma(-t91, t122, fma(-t92, t121, t137_f)) + t705);
-    let t772 = t79 * (t120 + t698);
-    let t773 = t78 * (t121 + t699);
-    let t774 = t14 * (fma(t82, t106, fma(dq1, t112, fma(t81, t111, t80 * t109))) + t708);
-    let t775 = t13
-        * (fma(-t83, t106, fma(dq1, t110, fma(t81, t109, t80 * t108))) + t707);
-    let t776 = t78 * (fma(dq1, t104, fma(-t80, t106, p.m2 * t83)) + t711);
-    let t777 = t79 * (fma(t81, t106, fma(-dq1, t105, p.m2 * t82)) + t710);
-    let t138_f = fma(t88, t760, fma(t86, t113 + t697, fma(t85, t765, t84 * t764)));
-    let t139_f = fma(0.5, t771, fma(0.5, t770, fma(-t87, t761, t138_f)));
-    let t140_f = fma(0.5, t774, fma(-0.5, t773, fma(0.5, t772, t139_f)));
-    let t141_f = fma(t137, t689, fma(t135, t697, fma(t134, t696, t133 * t694)));
-    let t142_f = fma(0.5, t726, fma(0.5, t725, fma(-t136, t690, t141_f)));
-    let t143_f = fma(-0.5, t733, fma(0.5, t732, fma(0.5, t727, t142_f)));
-    let t144_f = fma(0.5, t748, fma(-0.5, t743, fma(0.5, t742, t143_f)));
-    let t145_f = fma(-0.5, t773, fma(0.5, t772, fma(0.5, t771, 0.5 * t770)));
-    let t146_f = fma(-0.5, t776, fma(0.5, t775, fma(-0.5, t774, t145_f)));
-    let t147_f = fma(
-        -0.5 * t13,
-        t768,
+    let t302 = p.m7 * t287;
+    let t303 = p.m7 * t288;
+    let t304 = p.m7 * t289;
+    let t305 = p.m7 * fma(t289, t289, fma(t288, t288, t287 * t287));
+    let t306 = fma(-t287, t302, t296) + t305;
+    let t307 = fma(-t288, t302, t297);
+    let t308 = fma(-t289, t302, t298);
+    let t309 = fma(-t288, t303, t299 + t305);
+    let t310 = fma(-t289, t303, t300);
+    let t311 = fma(-t289, t304, t301 + t305);
+    let t312 = fma(-t277, t288, fma(t276, t289, t278));
+    let t313 = fma(-t275, t289, fma(t277, t287, t279));
+    let t314 = fma(-t276, t287, fma(t275, t288, t280));
+    let t315 = t276 * t298;
+    let t316 = t277 * t297;
+    let t317 = t275 * t300;
+    let t318 = p.m7 * t312;
+    let t319 = p.m7 * t313;
+    let t320 = p.m7 * t314;
+    let t321 = p.m7 * fma(t289, t314, fma(t288, t313, t287 * t312));
+    let t322 = fma(-2.0 * t287, t318, fma(2.0, t321, fma(-2.0, t316, 2.0 * t315)));
+    let t0_f = fma(-t277, t299, fma(t276, t300, fma(-t275, t298, t277 * t296)));
+    let t323 = fma(-t287, t319, fma(-t288, t318, t0_f));
+    let t1_f = fma(-t277, t300, fma(t276, t301, fma(-t276, t296, t275 * t297)));
+    let t324 = fma(-t287, t320, fma(-t289, t318, t1_f));
+    let t325 = fma(-2.0 * t288, t319, fma(2.0, t321, fma(-2.0, t317, 2.0 * t316)));
+    let t2_f = fma(-t275, t301, fma(t277, t298, fma(-t276, t297, t275 * t299)));
+    let t326 = fma(-t288, t320, fma(-t289, t319, t2_f));
+    let t327 = fma(-2.0 * t289, t320, fma(2.0, t321, fma(-2.0, t315, 2.0 * t317)));
+    let t3_f = fma(t280, t303, fma(t277, t308, fma(t276, t307, t275 * t306)));
+    let t328 = fma(-t279, t304, t3_f);
+    let t4_f = fma(t278, t304, fma(t277, t310, fma(t276, t309, t275 * t307)));
+    let t329 = fma(-t280, t302, t4_f);
+    let t5_f = fma(t279, t302, fma(t277, t311, fma(t276, t310, t275 * t308)));
+    let t330 = fma(-t278, t303, t5_f);
+    let t331 = fma(t276, t304, fma(-t277, t303, p.m7 * t278));
+    let t332 = fma(t277, t302, fma(-t275, t304, p.m7 * t279));
+    let t333 = fma(t275, t303, fma(-t276, t302, p.m7 * t280));
+    let t6_f = fma(t274, t303, fma(t64, t308, fma(t60, t307, t56 * t306)));
+    let t334 = fma(-t273, t304, t6_f);
+    let t7_f = fma(t272, t304, fma(t64, t310, fma(t60, t309, t56 * t307)));
+    let t335 = fma(-t274, t302, t7_f);
+    let t8_f = fma(t273, t302, fma(t64, t311, fma(t60, t310, t56 * t308)));
+    let t336 = fma(-t272, t303, t8_f);
+    let t337 = fma(t60, t304, fma(-t64, t303, p.m7 * t272));
+    let t338 = fma(t64, t302, fma(-t56, t304, p.m7 * t273));
+    let t339 = fma(t56, t303, fma(-t60, t302, p.m7 * t274));
+    let t340 = t56 * t322;
+    let t341 = t60 * t323;
+    let t342 = t64 * t324;
+    let t343 = t56 * t323;
+    let t344 = t60 * t325;
+    let t345 = t64 * t326;
+    let t346 = t56 * t324;
+    let t347 = t60 * t326;
+    let t348 = t64 * t327;
+    let t349 = t274 * t319;
+    let t350 = t273 * t320;
+    let t351 = t272 * t320;
+    let t352 = t274 * t318;
+    let t353 = t273 * t318;
+    let t354 = t272 * t319;
+    let t355 = t64 * t319;
+    let t356 = t60 * t320;
+    let t357 = t56 * t320;
+    let t358 = t64 * t318;
+    let t359 = t60 * t318;
+    let t360 = t56 * t319;
+    let t361 = t60 * t330;
+    let t362 = t64 * t329;
+    let t363 = t64 * t328;
+    let t364 = t56 * t330;
+    let t365 = t56 * t329;
+    let t366 = t60 * t328;
+    let t367 = t273 * t333;
+    let t368 = t274 * t332;
+    let t369 = t274 * t331;
+    let t370 = t272 * t333;
+    let t371 = t272 * t332;
+    let t372 = t273 * t331;
+    let t373 = t60 * t333;
+    let t374 = t64 * t332;
+    let t375 = t64 * t331;
+    let t376 = t56 * t333;
+    let t377 = t56 * t332;
+    let t378 = t60 * t331;
+    let t9_f = fma(t286, t303, fma(t283, t308, fma(t282, t307, t281 * t306)));
+    let t10_f = fma(0.5, t341, fma(0.5, t340, fma(-t285, t304, t9_f)));
+    let t11_f = fma(-0.5, t350, fma(0.5, t349, fma(0.5, t342, t10_f)));
+    let t12_f = fma(0.5, t367, fma(-0.5, t362, fma(0.5, t361, t11_f)));
+    let t379 = fma(-0.5, t368, t12_f);
+    let t13_f = fma(t284, t304, fma(t283, t310, fma(t282, t309, t281 * t307)));
+    let t14_f = fma(0.5, t344, fma(0.5, t343, fma(-t286, t302, t13_f)));
+    let t15_f = fma(-0.5, t352, fma(0.5, t351, fma(0.5, t345, t14_f)));
+    let t16_f = fma(0.5, t369, fma(-0.5, t364, fma(0.5, t363, t15_f)));
+    let t380 = fma(-0.5, t370, t16_f);
+    let t17_f = fma(t285, t302, fma(t283, t311, fma(t282, t310, t281 * t308)));
+    let t18_f = fma(0.5, t347, fma(0.5, t346, fma(-t284, t303, t17_f)));
+    let t19_f = fma(-0.5, t354, fma(0.5, t353, fma(0.5, t348, t18_f)));
+    let t20_f = fma(0.5, t371, fma(-0.5, t366, fma(0.5, t365, t19_f)));
+    let t381 = fma(-0.5, t372, t20_f);
+    let t21_f = fma(-0.5, t355, fma(t282, t304, fma(-t283, t303, p.m7 * t284)));
+    let t382 = fma(-0.5, t374, fma(0.5, t373, fma(0.5, t356, t21_f)));
+    let t22_f = fma(-0.5, t357, fma(t283, t302, fma(-t281, t304, p.m7 * t285)));
+    let t383 = fma(-0.5, t376, fma(0.5, t375, fma(0.5, t358, t22_f)));
+    let t23_f = fma(-0.5, t359, fma(t281, t303, fma(-t282, t302, p.m7 * t286)));
+    let t384 = fma(-0.5, t378, fma(0.5, t377, fma(0.5, t360, t23_f)));
+    let t24_f = fma(0.5, t349, fma(0.5, t342, fma(0.5, t341, 0.5 * t340)));
+    let t25_f = fma(0.5, t362, fma(-0.5, t361, fma(-0.5, t350, t24_f)));
+    let t385 = fma(0.5, t368, fma(-0.5, t367, t25_f));
+    let t26_f = fma(0.5, t351, fma(0.5, t345, fma(0.5, t344, 0.5 * t343)));
+    let t27_f = fma(0.5, t364, fma(-0.5, t363, fma(-0.5, t352, t26_f)));
+    let t386 = fma(0.5, t370, fma(-0.5, t369, t27_f));
+    let t28_f = fma(0.5, t353, fma(0.5, t348, fma(0.5, t347, 0.5 * t346)));
+    let t29_f = fma(0.5, t366, fma(-0.5, t365, fma(-0.5, t354, t28_f)));
+    let t387 = fma(0.5, t372, fma(-0.5, t371, t29_f));
+    let t388 = fma(0.5, t374, fma(-0.5, t373, fma(-0.5, t355, 0.5 * t356)));
+    let t389 = fma(0.5, t376, fma(-0.5, t375, fma(-0.5, t357, 0.5 * t358)));
+    let t390 = fma(0.5, t378, fma(-0.5, t377, fma(-0.5, t359, 0.5 * t360)));
+    let t391 = p.m6 + p.m7;
+    let t392 = t252 + t302;
+    let t393 = t253 + t303;
+    let t394 = t254 + t304;
+    let t395 = t256 + t306;
+    let t396 = t257 + t307;
+    let t397 = t258 + t308;
+    let t398 = t259 + t309;
+    let t399 = t260 + t310;
+    let t400 = t261 + t311;
+    let t401 = t268 + t318;
+    let t402 = t269 + t319;
+    let t403 = t270 + t320;
+    let t404 = fma(-2.0 * t237, t268, fma(2.0, t271, fma(-2.0, t266, 2.0 * t265)))
+        + t322;
+    let t30_f = fma(-t227, t249, fma(t226, t250, fma(-t225, t248, t227 * t246)));
+    let t405 = fma(-t237, t269, fma(-t238, t268, t30_f)) + t323;
+    let t31_f = fma(-t227, t250, fma(t226, t251, fma(-t226, t246, t225 * t247)));
+    let t406 = fma(-t237, t270, fma(-t239, t268, t31_f)) + t324;
+    let t407 = fma(-2.0 * t238, t269, fma(2.0, t271, fma(-2.0, t267, 2.0 * t266)))
+        + t325;
+    let t32_f = fma(-t225, t251, fma(t227, t248, fma(-t226, t247, t225 * t249)));
+    let t408 = fma(-t238, t270, fma(-t239, t269, t32_f)) + t326;
+    let t409 = fma(-2.0 * t239, t270, fma(2.0, t271, fma(-2.0, t265, 2.0 * t267)))
+        + t327;
+    let t33_f = fma(t230, t253, fma(t227, t258, fma(t226, t257, t225 * t256)));
+    let t410 = fma(-t229, t254, t33_f) + t328;
+    let t34_f = fma(t228, t254, fma(t227, t260, fma(t226, t259, t225 * t257)));
+    let t411 = fma(-t230, t252, t34_f) + t329;
+    let t35_f = fma(t229, t252, fma(t227, t261, fma(t226, t260, t225 * t258)));
+    let t412 = fma(-t228, t253, t35_f) + t330;
+    let t413 = fma(t226, t254, fma(-t227, t253, p.m6 * t228)) + t331;
+    let t414 = fma(t227, t252, fma(-t225, t254, p.m6 * t229)) + t332;
+    let t415 = fma(t225, t253, fma(-t226, t252, p.m6 * t230)) + t333;
+    let t36_f = fma(t224, t393, fma(t53, t397, fma(t50, t396, t47 * t395)));
+    let t416 = fma(-t223, t394, t36_f);
+    let t37_f = fma(t222, t394, fma(t53, t399, fma(t50, t398, t47 * t396)));
+    let t417 = fma(-t224, t392, t37_f);
+    let t38_f = fma(t223, t392, fma(t53, t400, fma(t50, t399, t47 * t397)));
+    let t418 = fma(-t222, t393, t38_f);
+    let t419 = fma(t50, t394, fma(-t53, t393, t222 * t391));
+    let t420 = fma(t53, t392, fma(-t47, t394, t223 * t391));
+    let t421 = fma(t47, t393, fma(-t50, t392, t224 * t391));
+    let t422 = t47 * t404;
+    let t423 = t50 * t405;
+    let t424 = t53 * t406;
+    let t425 = t47 * t405;
+    let t426 = t50 * t407;
+    let t427 = t53 * t408;
+    let t428 = t47 * t406;
+    let t429 = t50 * t408;
+    let t430 = t53 * t409;
+    let t431 = t224 * t402;
+    let t432 = t223 * t403;
+    let t433 = t222 * t403;
+    let t434 = t224 * t401;
+    let t435 = t223 * t401;
+    let t436 = t222 * t402;
+    let t437 = t53 * t402;
+    let t438 = t50 * t403;
+    let t439 = t47 * t403;
+    let t440 = t53 * t401;
+    let t441 = t50 * t401;
+    let t442 = t47 * t402;
+    let t443 = t50 * t412;
+    let t444 = t53 * t411;
+    let t445 = t53 * t410;
+    let t446 = t47 * t412;
+    let t447 = t47 * t411;
+    let t448 = t50 * t410;
+    let t449 = t223 * t415;
+    let t450 = t224 * t414;
+    let t451 = t224 * t413;
+    let t452 = t222 * t415;
+    let t453 = t222 * t414;
+    let t454 = t223 * t413;
+    let t455 = t50 * t415;
+    let t456 = t53 * t414;
+    let t457 = t53 * t413;
+    let t458 = t47 * t415;
+    let t459 = t47 * t414;
+    let t460 = t50 * t413;
+    let t39_f = fma(t236, t393, fma(t233, t397, fma(t232, t396, t231 * t395)));
+    let t40_f = fma(0.5, t423, fma(0.5, t422, fma(-t235, t394, t39_f)));
+    let t41_f = fma(-0.5, t432, fma(0.5, t431, fma(0.5, t424, t40_f)));
+    let t42_f = fma(0.5, t449, fma(-0.5, t444, fma(0.5, t443, t41_f)));
+    let t461 = fma(-0.5, t450, t42_f);
+    let t43_f = fma(t234, t394, fma(t233, t399, fma(t232, t398, t231 * t396)));
+    let t44_f = fma(0.5, t426, fma(0.5, t425, fma(-t236, t392, t43_f)));
+    let t45_f = fma(-0.5, t434, fma(0.5, t433, fma(0.5, t427, t44_f)));
+    let t46_f = fma(0.5, t451, fma(-0.5, t446, fma(0.5, t445, t45_f)));
+    let t462 = fma(-0.5, t452, t46_f);
+    let t47_f = fma(t235, t392, fma(t233, t400, fma(t232, t399, t231 * t397)));
+    let t48_f = fma(0.5, t429, fma(0.5, t428, fma(-t234, t393, t47_f)));
+    let t49_f = fma(-0.5, t436, fma(0.5, t435, fma(0.5, t430, t48_f)));
+    let t50_f = fma(0.5, t453, fma(-0.5, t448, fma(0.5, t447, t49_f)));
+    let t463 = fma(-0.5, t454, t50_f);
+    let t51_f = fma(-0.5, t437, fma(t232, t394, fma(-t233, t393, t234 * t391)));
+    let t464 = fma(-0.5, t456, fma(0.5, t455, fma(0.5, t438, t51_f)));
+    let t52_f = fma(-0.5, t439, fma(t233, t392, fma(-t231, t394, t235 * t391)));
+    let t465 = fma(-0.5, t458, fma(0.5, t457, fma(0.5, t440, t52_f)));
+    let t53_f = fma(-0.5, t441, fma(t231, t393, fma(-t232, t392, t236 * t391)));
+    let t466 = fma(-0.5, t460, fma(0.5, t459, fma(0.5, t442, t53_f)));
+    let t54_f = fma(0.5, t431, fma(0.5, t424, fma(0.5, t423, 0.5 * t422)));
+    let t55_f = fma(0.5, t444, fma(-0.5, t443, fma(-0.5, t432, t54_f)));
+    let t467 = fma(0.5, t450, fma(-0.5, t449, t55_f));
+    let t56_f = fma(0.5, t433, fma(0.5, t427, fma(0.5, t426, 0.5 * t425)));
+    let t57_f = fma(0.5, t446, fma(-0.5, t445, fma(-0.5, t434, t56_f)));
+    let t468 = fma(0.5, t452, fma(-0.5, t451, t57_f));
+    let t58_f = fma(0.5, t435, fma(0.5, t430, fma(0.5, t429, 0.5 * t428)));
+    let t59_f = fma(0.5, t448, fma(-0.5, t447, fma(-0.5, t436, t58_f)));
+    let t469 = fma(0.5, t454, fma(-0.5, t453, t59_f));
+    let t470 = fma(0.5, t456, fma(-0.5, t455, fma(-0.5, t437, 0.5 * t438)));
+    let t471 = fma(0.5, t458, fma(-0.5, t457, fma(-0.5, t439, 0.5 * t440)));
+    let t472 = fma(0.5, t460, fma(-0.5, t459, fma(-0.5, t441, 0.5 * t442)));
+    let t473 = p.m5 + t391;
+    let t474 = t202 + t392;
+    let t475 = t203 + t393;
+    let t476 = t204 + t394;
+    let t477 = t206 + t395;
+    let t478 = t207 + t396;
+    let t479 = t208 + t397;
+    let t480 = t209 + t398;
+    let t481 = t210 + t399;
+    let t482 = t211 + t400;
+    let t483 = t218 + t401;
+    let t484 = t219 + t402;
+    let t485 = t220 + t403;
+    let t486 = fma(-2.0 * t187, t218, fma(2.0, t221, fma(-2.0, t216, 2.0 * t215)))
+        + t404;
+    let t60_f = fma(-t177, t199, fma(t176, t200, fma(-t175, t198, t177 * t196)));
+    let t487 = fma(-t187, t219, fma(-t188, t218, t60_f)) + t405;
+    let t61_f = fma(-t177, t200, fma(t176, t201, fma(-t176, t196, t175 * t197)));
+    let t488 = fma(-t187, t220, fma(-t189, t218, t61_f)) + t406;
+    let t489 = fma(-2.0 * t188, t219, fma(2.0, t221, fma(-2.0, t217, 2.0 * t216)))
+        + t407;
+    let t62_f = fma(-t175, t201, fma(t177, t198, fma(-t176, t197, t175 * t199)));
+    let t490 = fma(-t188, t220, fma(-t189, t219, t62_f)) + t408;
+    let t491 = fma(-2.0 * t189, t220, fma(2.0, t221, fma(-2.0, t215, 2.0 * t217)))
+        + t409;
+    let t63_f = fma(t180, t203, fma(t177, t208, fma(t176, t207, t175 * t206)));
+    let t492 = fma(-t179, t204, t63_f) + t410;
+    let t64_f = fma(t178, t204, fma(t177, t210, fma(t176, t209, t175 * t207)));
+    let t493 = fma(-t180, t202, t64_f) + t411;
+    let t65_f = fma(t179, t202, fma(t177, t211, fma(t176, t210, t175 * t208)));
+    let t494 = fma(-t178, t203, t65_f) + t412;
+    let t495 = fma(t176, t204, fma(-t177, t203, p.m5 * t178)) + t413;
+    let t496 = fma(t177, t202, fma(-t175, t204, p.m5 * t179)) + t414;
+    let t497 = fma(t175, t203, fma(-t176, t202, p.m5 * t180)) + t415;
+    let t66_f = fma(t174, t475, fma(t33, t479, fma(t29, t478, t25 * t477)));
+    let t498 = fma(-t173, t476, t66_f);
+    let t67_f = fma(t172, t476, fma(t33, t481, fma(t29, t480, t25 * t478)));
+    let t499 = fma(-t174, t474, t67_f);
+    let t68_f = fma(t173, t474, fma(t33, t482, fma(t29, t481, t25 * t479)));
+    let t500 = fma(-t172, t475, t68_f);
+    let t501 = fma(t29, t476, fma(-t33, t475, t172 * t473));
+    let t502 = fma(t33, t474, fma(-t25, t476, t173 * t473));
+    let t503 = fma(t25, t475, fma(-t29, t474, t174 * t473));
+    let t504 = t25 * t486;
+    let t505 = t29 * t487;
+    let t506 = t33 * t488;
+    let t507 = t25 * t487;
+    let t508 = t29 * t489;
+    let t509 = t33 * t490;
+    let t510 = t25 * t488;
+    let t511 = t29 * t490;
+    let t512 = t33 * t491;
+    let t513 = t174 * t484;
+    let t514 = t173 * t485;
+    let t515 = t172 * t485;
+    let t516 = t174 * t483;
+    let t517 = t173 * t483;
+    let t518 = t172 * t484;
+    let t519 = t33 * t484;
+    let t520 = t29 * t485;
+    let t521 = t25 * t485;
+    let t522 = t33 * t483;
+    let t523 = t29 * t483;
+    let t524 = t25 * t484;
+    let t525 = t29 * t494;
+    let t526 = t33 * t493;
+    let t527 = t33 * t492;
+    let t528 = t25 * t494;
+    let t529 = t25 * t493;
+    let t530 = t29 * t492;
+    let t531 = t173 * t497;
+    let t532 = t174 * t496;
+    let t533 = t174 * t495;
+    let t534 = t172 * t497;
+    let t535 = t172 * t496;
+    let t536 = t173 * t495;
+    let t537 = t29 * t497;
+    let t538 = t33 * t496;
+    let t539 = t33 * t495;
+    let t540 = t25 * t497;
+    let t541 = t25 * t496;
+    let t542 = t29 * t495;
+    let t69_f = fma(t186, t475, fma(t183, t479, fma(t182, t478, t181 * t477)));
+    let t70_f = fma(0.5, t505, fma(0.5, t504, fma(-t185, t476, t69_f)));
+    let t71_f = fma(-0.5, t514, fma(0.5, t513, fma(0.5, t506, t70_f)));
+    let t72_f = fma(0.5, t531, fma(-0.5, t526, fma(0.5, t525, t71_f)));
+    let t543 = fma(-0.5, t532, t72_f);
+    let t73_f = fma(t184, t476, fma(t183, t481, fma(t182, t480, t181 * t478)));
+    let t74_f = fma(0.5, t508, fma(0.5, t507, fma(-t186, t474, t73_f)));
+    let t75_f = fma(-0.5, t516, fma(0.5, t515, fma(0.5, t509, t74_f)));
+    let t76_f = fma(0.5, t533, fma(-0.5, t528, fma(0.5, t527, t75_f)));
+    let t544 = fma(-0.5, t534, t76_f);
+    let t77_f = fma(t185, t474, fma(t183, t482, fma(t182, t481, t181 * t479)));
+    let t78_f = fma(0.5, t511, fma(0.5, t510, fma(-t184, t475, t77_f)));
+    let t79_f = fma(-0.5, t518, fma(0.5, t517, fma(0.5, t512, t78_f)));
+    let t80_f = fma(0.5, t535, fma(-0.5, t530, fma(0.5, t529, t79_f)));
+    let t545 = fma(-0.5, t536, t80_f);
+    let t81_f = fma(-0.5, t521, fma(t183, t474, fma(-t181, t476, t185 * t473)));
+    let t546 = fma(-0.5, t540, fma(0.5, t539, fma(0.5, t522, t81_f)));
+    let t82_f = fma(0.5, t513, fma(0.5, t506, fma(0.5, t505, 0.5 * t504)));
+    let t83_f = fma(0.5, t526, fma(-0.5, t525, fma(-0.5, t514, t82_f)));
+    let t547 = fma(0.5, t532, fma(-0.5, t531, t83_f));
+    let t84_f = fma(0.5, t515, fma(0.5, t509, fma(0.5, t508, 0.5 * t507)));
+    let t85_f = fma(0.5, t528, fma(-0.5, t527, fma(-0.5, t516, t84_f)));
+    let t548 = fma(0.5, t534, fma(-0.5, t533, t85_f));
+    let t86_f = fma(0.5, t517, fma(0.5, t512, fma(0.5, t511, 0.5 * t510)));
+    let t87_f = fma(0.5, t530, fma(-0.5, t529, fma(-0.5, t518, t86_f)));
+    let t549 = fma(0.5, t536, fma(-0.5, t535, t87_f));
+    let t550 = fma(0.5, t538, fma(-0.5, t537, fma(-0.5, t519, 0.5 * t520)));
+    let t551 = fma(0.5, t540, fma(-0.5, t539, fma(-0.5, t521, 0.5 * t522)));
+    let t552 = fma(0.5, t542, fma(-0.5, t541, fma(-0.5, t523, 0.5 * t524)));
+    let t553 = p.m4 + t473;
+    let t554 = t152 + t474;
+    let t555 = t153 + t475;
+    let t556 = t154 + t476;
+    let t557 = t156 + t477;
+    let t558 = t157 + t478;
+    let t559 = t158 + t479;
+    let t560 = t159 + t480;
+    let t561 = t160 + t481;
+    let t562 = t161 + t482;
+    let t563 = t168 + t483;
+    let t564 = t169 + t484;
+    let t565 = t170 + t485;
+    let t566 = fma(-2.0 * t137, t168, fma(2.0, t171, fma(-2.0, t166, 2.0 * t165)))
+        + t486;
+    let t88_f = fma(-t127, t149, fma(t126, t150, fma(-t125, t148, t127 * t146)));
+    let t567 = fma(-t137, t169, fma(-t138, t168, t88_f)) + t487;
+    let t89_f = fma(-t127, t150, fma(t126, t151, fma(-t126, t146, t125 * t147)));
+    let t568 = fma(-t137, t170, fma(-t139, t168, t89_f)) + t488;
+    let t569 = fma(-2.0 * t138, t169, fma(2.0, t171, fma(-2.0, t167, 2.0 * t166)))
+        + t489;
+    let t90_f = fma(-t125, t151, fma(t127, t148, fma(-t126, t147, t125 * t149)));
+    let t570 = fma(-t138, t170, fma(-t139, t169, t90_f)) + t490;
+    let t571 = fma(-2.0 * t139, t170, fma(2.0, t171, fma(-2.0, t165, 2.0 * t167)))
+        + t491;
+    let t91_f = fma(t130, t153, fma(t127, t158, fma(t126, t157, t125 * t156)));
+    let t572 = fma(-t129, t154, t91_f) + t492;
+    let t92_f = fma(t128, t154, fma(t127, t160, fma(t126, t159, t125 * t157)));
+    let t573 = fma(-t130, t152, t92_f) + t493;
+    let t93_f = fma(t129, t152, fma(t127, t161, fma(t126, t160, t125 * t158)));
+    let t574 = fma(-t128, t153, t93_f) + t494;
+    let t575 = fma(t126, t154, fma(-t127, t153, p.m4 * t128)) + t495;
+    let t576 = fma(t127, t152, fma(-t125, t154, p.m4 * t129)) + t496;
+    let t577 = fma(t125, t153, fma(-t126, t152, p.m4 * t130)) + t497;
+    let t94_f = fma(t124, t555, fma(t34, t559, fma(t30, t558, t26 * t557)));
+    let t578 = fma(-t123, t556, t94_f);
+    let t95_f = fma(t122, t556, fma(t34, t561, fma(t30, t560, t26 * t558)));
+    let t579 = fma(-t124, t554, t95_f);
+    let t96_f = fma(t123, t554, fma(t34, t562, fma(t30, t561, t26 * t559)));
+    let t580 = fma(-t122, t555, t96_f);
+    let t581 = fma(t30, t556, fma(-t34, t555, t122 * t553));
+    let t582 = fma(t26, t555, fma(-t30, t554, t124 * t553));
+    let t583 = t26 * t566;
+    let t584 = t30 * t567;
+    let t585 = t34 * t568;
+    let t586 = t26 * t567;
+    let t587 = t30 * t569;
+    let t588 = t34 * t570;
+    let t589 = t26 * t568;
+    let t590 = t30 * t570;
+    let t591 = t34 * t571;
+    let t592 = t124 * t564;
+    let t593 = t123 * t565;
+    let t594 = t122 * t565;
+    let t595 = t124 * t563;
+    let t596 = t123 * t563;
+    let t597 = t122 * t564;
+    let t598 = t26 * t565;
+    let t599 = t34 * t563;
+    let t600 = t30 * t574;
+    let t601 = t34 * t573;
+    let t602 = t34 * t572;
+    let t603 = t26 * t574;
+    let t604 = t26 * t573;
+    let t605 = t30 * t572;
+    let t606 = t123 * t577;
+    let t607 = t124 * t576;
+    let t608 = t124 * t575;
+    let t609 = t122 * t577;
+    let t610 = t122 * t576;
+    let t611 = t123 * t575;
+    let t612 = t34 * t575;
+    let t613 = t26 * t577;
+    let t97_f = fma(t135, t554, fma(t133, t562, fma(t132, t561, t131 * t559)));
+    let t98_f = fma(0.5, t590, fma(0.5, t589, fma(-t134, t555, t97_f)));
+    let t99_f = fma(-0.5, t597, fma(0.5, t596, fma(0.5, t591, t98_f)));
+    let t100_f = fma(0.5, t610, fma(-0.5, t605, fma(0.5, t604, t99_f)));
+    let t614 = fma(-0.5, t611, t100_f);
+    let t101_f = fma(0.5, t592, fma(0.5, t585, fma(0.5, t584, 0.5 * t583)));
+    let t102_f = fma(0.5, t601, fma(-0.5, t600, fma(-0.5, t593, t101_f)));
+    let t615 = fma(0.5, t607, fma(-0.5, t606, t102_f));
+    let t103_f = fma(0.5, t594, fma(0.5, t588, fma(0.5, t587, 0.5 * t586)));
+    let t104_f = fma(0.5, t603, fma(-0.5, t602, fma(-0.5, t595, t103_f)));
+    let t616 = fma(0.5, t609, fma(-0.5, t608, t104_f));
+    let t105_f = fma(0.5, t596, fma(0.5, t591, fma(0.5, t590, 0.5 * t589)));
+    let t106_f = fma(0.5, t605, fma(-0.5, t604, fma(-0.5, t597, t105_f)));
+    let t617 = fma(0.5, t611, fma(-0.5, t610, t106_f));
+    let t618 = fma(0.5, t613, fma(-0.5, t612, fma(-0.5, t598, 0.5 * t599)));
+    let t619 = t102 + t554;
+    let t620 = t103 + t555;
+    let t621 = t104 + t556;
+    let t622 = t107 + t558;
+    let t623 = t108 + t559;
+    let t624 = t110 + t561;
+    let t625 = t111 + t562;
+    let t626 = t118 + t563;
+    let t627 = t120 + t565;
+    let t107_f = fma(-t81, t100, fma(dq2, t101, fma(-dq2, t96, t80 * t97)));
+    let t628 = fma(-t88, t120, fma(-t90, t118, t107_f)) + t568;
+    let t108_f = fma(-t80, t101, fma(t81, t98, fma(-dq2, t97, t80 * t99)));
+    let t629 = fma(-t89, t120, fma(-t90, t119, t108_f)) + t570;
+    let t630 = fma(-2.0 * t90, t120, fma(2.0, t121, fma(-2.0, t115, 2.0 * t117))) + t571;
+    let t631 = fma(-t82, t104, fma(t81, t108, fma(dq2, t107, t80 * t106))) + t572;
+    let t632 = fma(t81, t110, fma(dq2, t109, t80 * t107)) + t573;
+    let t633 = fma(-t81, t103, dq2 * t104) + t575;
+    let t634 = fma(-dq2, t102, t80 * t103) + t577;
+    let t635 = fma(-t79, t621, fma(t22, t623, t16 * (t106 + t557)));
+    let t109_f = fma(-t81, t99, fma(dq2, t100, fma(-t80, t98, t81 * t96)));
+    let t636 = t16 * (fma(-t88, t119, fma(-t89, t118, t109_f)) + t567);
+    let t637 = t22 * t629;
+    let t638 = t16 * t628;
+    let t639 = t22 * t630;
+    let t640 = t79 * t626;
+    let t641 = t22 * t631;
+    let t642 = t16 * (fma(t82, t102, fma(t81, t111, fma(dq2, t110, t80 * t108))) + t574);
+    let t643 = t16 * t632;
+    let t644 = t79 * t633;
+    let t110_f = fma(-0.5, t643, fma(0.5, t640, fma(0.5, t639, 0.5 * t638)));
+    let t645 = fma(0.5, t644, t110_f);
+    let t646 = fma(-p.c2z, t77, fma(-t68, t76, fma(-dq2, t69, dq1 * t70))) + t629;
+    let t647 = fma(dq1, t73, dq2 * t72) + t631;
+    let t111_f = fma(-t86, t620, fma(t85, t625, fma(t84, t624, t83 * t623)));
+    let t112_f = fma(0.5, t640, fma(0.5, t639, fma(0.5, t638, t111_f)));
+    let t113_f = fma(t86, t621, fma(t85, t624, fma(t84, t109 + t560, t83 * t622)));
+    let t114_f = fma(0.5, t637, fma(0.5, t636, fma(-t87, t619, t113_f)));
+    let t115_f = fma(t134, t556, fma(t133, t561, fma(t132, t560, t131 * t558)));
+    let t116_f = fma(0.5, t587, fma(0.5, t586, fma(-t136, t554, t115_f)));
+    let t117_f = fma(-0.5, t595, fma(0.5, t594, fma(0.5, t588, t116_f)));
+    let t118_f = fma(0.5, t608, fma(-0.5, t603, fma(0.5, t602, t117_f)));
+    let t119_f = fma(
+        0.5 * t22,
+        t632,
         fma(
             -0.5 * t79,
-            t766,
+            t627,
             fma(
-                0.5 * t13,
-                t767,
-                0.5 * t14
-                    * (fma(-2.0 * t90, t120, fma(2.0, t123, fma(-2.0, t118, 2.0 * t117)))
-                        + t701),
+                0.5 * t22,
+                t628,
+                0.5 * t16
+                    * (fma(-2.0 * t88, t118, fma(2.0, t121, fma(-2.0, t116, 2.0 * t115)))
+                        + t566),
             ),
         ),
     );
-    let t148_f = fma(
-        0.5 * t14,
-        t768,
+    let t120_f = fma(
+        t86,
+        -t22 * t620,
         fma(
-            0.5 * t78,
-            t766,
-            fma(
-                0.5 * t13,
-                fma(-2.0 * t91, t121, fma(2.0, t123, fma(-2.0, t119, 2.0 * t118)))
-                    + t704,
-                0.5 * t14 * t767,
-            ),
+            t85,
+            fma(t79, t619, fma(t22, t625, t16 * t623)),
+            fma(t84, fma(t22, t624, t16 * t622), t83 * t635),
         ),
     );
-    let t149_f = fma(
-        t87,
-        fma(t13, t762, t78 * t759),
-        fma(
-            t86,
-            fma(-t78, t761, fma(t79, t760, fma(t13, t765, t14 * t764))),
-            fma(
-                t85,
-                fma(t78, t762, fma(t13, t111 + t695, t14 * t763)),
-                t84 * fma(-t79, t762, fma(t13, t763, t14 * (t108 + t692))),
-            ),
-        ),
+    let t121_f = fma(
+        t22,
+        t645,
+        fma(t16, fma(-0.5 * t79, t634, t119_f), fma(t87, t16 * t620, t120_f)),
     );
-    let t150_f = fma(
-        t14,
-        fma(-0.5 * t79, t769, t147_f),
-        fma(
-            t89,
-            fma(-t13, t760, t14 * t761),
-            fma(t88, fma(-t14, t762, t79 * t759), t149_f),
-        ),
+    let t122_f = fma(t136, t555, fma(t133, t559, fma(t132, t558, t131 * t557)));
+    let t123_f = fma(0.5, t584, fma(0.5, t583, fma(-t135, t556, t122_f)));
+    let t124_f = fma(-0.5, t593, fma(0.5, t592, fma(0.5, t585, t123_f)));
+    let t125_f = fma(0.5, t606, fma(-0.5, t601, fma(0.5, t600, t124_f)));
+    let t126_f = fma(-0.5, t598, fma(t133, t554, fma(-t131, t556, t135 * t553)));
+    let t127_f = fma(t86, t581, fma(t85, t580, fma(t84, t579, t83 * t578)));
+    let t128_f = fma(t22, t617, fma(t16, t615, fma(t87, t582, t127_f)));
+    let t129_f = fma(t134, t581, fma(t133, t580, fma(t132, t579, t131 * t578)));
+    let t130_f = fma(
+        t26,
+        t615,
+        fma(t136, t582, fma(t135, fma(t34, t554, fma(-t26, t556, t123 * t553)), t129_f)),
     );
-    let t151_f = fma(t138, t690, fma(t135, t694, fma(t134, t693, t133 * t692)));
-    let t152_f = fma(0.5, t720, fma(0.5, t719, fma(-t137, t691, t151_f)));
-    let t153_f = fma(-0.5, t729, fma(0.5, t728, fma(0.5, t721, t152_f)));
-    let t154_f = fma(0.5, t744, fma(-0.5, t739, fma(0.5, t738, t153_f)));
-    let t155_f = fma(t136, t691, fma(t135, t696, fma(t134, t695, t133 * t693)));
-    let t156_f = fma(0.5, t723, fma(0.5, t722, fma(-t138, t689, t155_f)));
-    let t157_f = fma(-0.5, t731, fma(0.5, t730, fma(0.5, t724, t156_f)));
-    let t158_f = fma(0.5, t746, fma(-0.5, t741, fma(0.5, t740, t157_f)));
-    let t159_f = fma(-0.5, t734, fma(t134, t691, fma(-t135, t690, t136 * t688)));
-    let t160_f = fma(-0.5, t736, fma(t135, t689, fma(-t133, t691, t137 * t688)));
-    let t161_f = fma(t87, t716, fma(t86, t715, fma(t85, t714, t84 * t713)));
-    let t162_f = fma(t14, t754, fma(t89, t718, fma(t88, t717, t161_f)));
-    let t163_f = fma(t136, t716, fma(t135, t715, fma(t134, t714, t133 * t713)));
-    let t164_f = fma(t24, t754, fma(t138, t718, fma(t137, t717, t163_f)));
-    let t165_f = fma(t124, t757, fma(t32, t756, fma(t28, t755, t164_f)));
-    let t166_f = fma(-0.5, t657, fma(t183, t609, fma(-t184, t608, t188 * t607)));
-    let t167_f = fma(t124, t680, fma(t32, t679, fma(t28, t678, t24 * t677)));
-    let t168_f = fma(t124, t598, fma(t32, t597, fma(t28, t596, t24 * t595)));
-    let t169_f = fma(t124, t516, fma(t32, t515, fma(t28, t514, t24 * t513)));
-    let t170_f = fma(t124, t434, fma(t32, t433, fma(t28, t432, t24 * t431)));
-    let t171_f = fma(t87, t635, fma(t86, t634, fma(t85, t633, t84 * t632)));
-    let t172_f = fma(t14, t682, fma(t89, t637, fma(t88, t636, t171_f)));
-    let t173_f = fma(t136, t635, fma(t135, t634, fma(t134, t633, t133 * t632)));
-    let t174_f = fma(t24, t682, fma(t138, t637, fma(t137, t636, t173_f)));
-    let t175_f = fma(t124, t685, fma(t32, t684, fma(t28, t683, t174_f)));
-    let t176_f = fma(t186, t635, fma(t185, t634, fma(t184, t633, t183 * t632)));
-    let t177_f = fma(t36, t682, fma(t188, t637, fma(t187, t636, t176_f)));
-    let t178_f = fma(t174, t685, fma(t44, t684, fma(t40, t683, t177_f)));
-    let t179_f = fma(t174, t598, fma(t44, t597, fma(t40, t596, t36 * t595)));
-    let t180_f = fma(t174, t516, fma(t44, t515, fma(t40, t514, t36 * t513)));
-    let t181_f = fma(t174, t434, fma(t44, t433, fma(t40, t432, t36 * t431)));
-    let t182_f = fma(t87, t553, fma(t86, t552, fma(t85, t551, t84 * t550)));
-    let t183_f = fma(t14, t601, fma(t89, t555, fma(t88, t554, t182_f)));
-    let t184_f = fma(t136, t553, fma(t135, t552, fma(t134, t551, t133 * t550)));
-    let t185_f = fma(t24, t601, fma(t138, t555, fma(t137, t554, t184_f)));
-    let t186_f = fma(t124, t604, fma(t32, t603, fma(t28, t602, t185_f)));
-    let t187_f = fma(t186, t553, fma(t185, t552, fma(t184, t551, t183 * t550)));
-    let t188_f = fma(t36, t601, fma(t188, t555, fma(t187, t554, t187_f)));
-    let t189_f = fma(t174, t604, fma(t44, t603, fma(t40, t602, t188_f)));
-    let t190_f = fma(t236, t553, fma(t235, t552, fma(t234, t551, t233 * t550)));
-    let t191_f = fma(t35, t601, fma(t238, t555, fma(t237, t554, t190_f)));
-    let t192_f = fma(t224, t604, fma(t43, t603, fma(t39, t602, t191_f)));
-    let t193_f = fma(t224, t516, fma(t43, t515, fma(t39, t514, t35 * t513)));
-    let t194_f = fma(t224, t434, fma(t43, t433, fma(t39, t432, t35 * t431)));
-    let t195_f = fma(t87, t471, fma(t86, t470, fma(t85, t469, t84 * t468)));
-    let t196_f = fma(t14, t519, fma(t89, t473, fma(t88, t472, t195_f)));
-    let t197_f = fma(t136, t471, fma(t135, t470, fma(t134, t469, t133 * t468)));
-    let t198_f = fma(t24, t519, fma(t138, t473, fma(t137, t472, t197_f)));
-    let t199_f = fma(t124, t522, fma(t32, t521, fma(t28, t520, t198_f)));
-    let t200_f = fma(t186, t471, fma(t185, t470, fma(t184, t469, t183 * t468)));
-    let t201_f = fma(t36, t519, fma(t188, t473, fma(t187, t472, t200_f)));
-    let t202_f = fma(t174, t522, fma(t44, t521, fma(t40, t520, t201_f)));
-    let t203_f = fma(t236, t471, fma(t235, t470, fma(t234, t469, t233 * t468)));
-    let t204_f = fma(t35, t519, fma(t238, t473, fma(t237, t472, t203_f)));
-    let t205_f = fma(t224, t522, fma(t43, t521, fma(t39, t520, t204_f)));
-    let t206_f = fma(t286, t471, fma(t285, t470, fma(t284, t469, t283 * t468)));
-    let t207_f = fma(t57, t519, fma(t288, t473, fma(t287, t472, t206_f)));
-    let t208_f = fma(t274, t522, fma(t63, t521, fma(t60, t520, t207_f)));
-    let t209_f = fma(t274, t434, fma(t63, t433, fma(t60, t432, t57 * t431)));
-    let t210_f = fma(t87, t389, fma(t86, t388, fma(t85, t387, t84 * t386)));
-    let t211_f = fma(t14, t437, fma(t89, t391, fma(t88, t390, t210_f)));
-    let t212_f = fma(t136, t389, fma(t135, t388, fma(t134, t387, t133 * t386)));
-    let t213_f = fma(t24, t437, fma(t138, t391, fma(t137, t390, t212_f)));
-    let t214_f = fma(t124, t440, fma(t32, t439, fma(t28, t438, t213_f)));
-    let t215_f = fma(t186, t389, fma(t185, t388, fma(t184, t387, t183 * t386)));
-    let t216_f = fma(t36, t437, fma(t188, t391, fma(t187, t390, t215_f)));
-    let t217_f = fma(t174, t440, fma(t44, t439, fma(t40, t438, t216_f)));
-    let t218_f = fma(t236, t389, fma(t235, t388, fma(t234, t387, t233 * t386)));
-    let t219_f = fma(t35, t437, fma(t238, t391, fma(t237, t390, t218_f)));
-    let t220_f = fma(t224, t440, fma(t43, t439, fma(t39, t438, t219_f)));
-    let t221_f = fma(t286, t389, fma(t285, t388, fma(t284, t387, t283 * t386)));
-    let t222_f = fma(t57, t437, fma(t288, t391, fma(t287, t390, t221_f)));
-    let t223_f = fma(t274, t440, fma(t63, t439, fma(t60, t438, t222_f)));
+    let t131_f = fma(
+        t122,
+        fma(
+            0.5 * t34,
+            t576,
+            fma(-0.5 * t30, t577, fma(-0.5 * t34, t564, 0.5 * t30 * t565)),
+        ),
+        fma(t34, t617, fma(t30, t616, t130_f)),
+    );
+    let t132_f = fma(-0.5, t519, fma(t182, t476, fma(-t183, t475, t184 * t473)));
+    let t133_f = fma(-0.5, t523, fma(t181, t475, fma(-t182, t474, t186 * t473)));
+    let t134_f = fma(
+        t122,
+        fma(-0.5, t538, fma(0.5, t537, fma(0.5, t520, t132_f))),
+        fma(t34, t545, fma(t30, t544, t26 * t543)),
+    );
+    let t135_f = fma(t122, t464, fma(t34, t463, fma(t30, t462, t26 * t461)));
+    let t136_f = fma(t122, t382, fma(t34, t381, fma(t30, t380, t26 * t379)));
+    let t137_f = fma(t86, t501, fma(t85, t500, fma(t84, t499, t83 * t498)));
+    let t138_f = fma(t22, t549, fma(t16, t547, fma(t87, t503, t137_f)));
+    let t139_f = fma(t134, t501, fma(t133, t500, fma(t132, t499, t131 * t498)));
+    let t140_f = fma(t26, t547, fma(t136, t503, fma(t135, t502, t139_f)));
+    let t141_f = fma(t122, t550, fma(t34, t549, fma(t30, t548, t140_f)));
+    let t142_f = fma(t184, t501, fma(t183, t500, fma(t182, t499, t181 * t498)));
+    let t143_f = fma(t25, t547, fma(t186, t503, fma(t185, t502, t142_f)));
+    let t144_f = fma(t172, t550, fma(t33, t549, fma(t29, t548, t143_f)));
+    let t145_f = fma(t172, t464, fma(t33, t463, fma(t29, t462, t25 * t461)));
+    let t146_f = fma(t172, t382, fma(t33, t381, fma(t29, t380, t25 * t379)));
+    let t147_f = fma(t86, t419, fma(t85, t418, fma(t84, t417, t83 * t416)));
+    let t148_f = fma(t22, t469, fma(t16, t467, fma(t87, t421, t147_f)));
+    let t149_f = fma(t134, t419, fma(t133, t418, fma(t132, t417, t131 * t416)));
+    let t150_f = fma(t26, t467, fma(t136, t421, fma(t135, t420, t149_f)));
+    let t151_f = fma(t122, t470, fma(t34, t469, fma(t30, t468, t150_f)));
+    let t152_f = fma(t184, t419, fma(t183, t418, fma(t182, t417, t181 * t416)));
+    let t153_f = fma(t25, t467, fma(t186, t421, fma(t185, t420, t152_f)));
+    let t154_f = fma(t172, t470, fma(t33, t469, fma(t29, t468, t153_f)));
+    let t155_f = fma(t234, t419, fma(t233, t418, fma(t232, t417, t231 * t416)));
+    let t156_f = fma(t47, t467, fma(t236, t421, fma(t235, t420, t155_f)));
+    let t157_f = fma(t222, t470, fma(t53, t469, fma(t50, t468, t156_f)));
+    let t158_f = fma(t222, t382, fma(t53, t381, fma(t50, t380, t47 * t379)));
+    let t159_f = fma(t86, t337, fma(t85, t336, fma(t84, t335, t83 * t334)));
+    let t160_f = fma(t22, t387, fma(t16, t385, fma(t87, t339, t159_f)));
+    let t161_f = fma(t134, t337, fma(t133, t336, fma(t132, t335, t131 * t334)));
+    let t162_f = fma(t26, t385, fma(t136, t339, fma(t135, t338, t161_f)));
+    let t163_f = fma(t122, t388, fma(t34, t387, fma(t30, t386, t162_f)));
+    let t164_f = fma(t184, t337, fma(t183, t336, fma(t182, t335, t181 * t334)));
+    let t165_f = fma(t25, t385, fma(t186, t339, fma(t185, t338, t164_f)));
+    let t166_f = fma(t172, t388, fma(t33, t387, fma(t29, t386, t165_f)));
+    let t167_f = fma(t234, t337, fma(t233, t336, fma(t232, t335, t231 * t334)));
+    let t168_f = fma(t47, t385, fma(t236, t339, fma(t235, t338, t167_f)));
+    let t169_f = fma(t222, t388, fma(t53, t387, fma(t50, t386, t168_f)));
     [
         [
             0.5
                 * fma(
                     2.0 * p.m1,
-                    fma(t77, dq1 * t76, t76 * (-dq1 * t77)),
-                    fma(-2.0 * t92, t122, fma(2.0, t123, fma(-2.0, t117, 2.0 * t119)))
-                        + t706,
+                    fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
+                    fma(-2.0 * t68, t77, fma(-2.0 * dq2, t70, 2.0 * t78)) + t630,
                 ),
-            fma(-0.5, t777, fma(0.5, t776, fma(-0.5, t775, t140_f))),
-            fma(-0.5, t749, t144_f),
-            t679,
-            t597,
-            t515,
-            t433,
+            fma(t66, t73 + t623, fma(-0.5, t647, 0.5 * t646)),
+            fma(-0.5, t644, fma(0.5, t643, t112_f)),
+            t614,
+            t545,
+            t463,
+            t381,
         ],
         [
-            fma(0.5, t777, t146_f),
+            fma(0.5, t647, 0.5 * t646),
+            fma(
+                0.5,
+                fma(-2.0 * p.c2z, t76, fma(2.0, t78, 2.0 * dq1 * t69))
+                    + (fma(-2.0 * t89, t119, fma(2.0, t121, fma(-2.0, t117, 2.0 * t116)))
+                        + t569),
+                t66 * (t72 + t622),
+            ),
+            fma(-0.5, t642, fma(0.5, t641, t114_f)),
+            fma(-0.5, t609, t118_f),
+            t544,
+            t462,
+            t380,
+        ],
+        [
+            t645,
+            fma(t66, t635, fma(0.5, t642, fma(-0.5, t641, fma(0.5, t637, 0.5 * t636)))),
             fma(
                 t79,
-                fma(-0.5 * t14, t766, 0.5 * t14 * t769),
                 fma(
-                    t78,
-                    fma(-0.5 * t13, t769, 0.5 * t13 * t766),
-                    fma(t13, fma(0.5 * t78, t769, t148_f), t150_f),
+                    0.5 * t16,
+                    t634,
+                    fma(-0.5 * t22, t633, fma(-0.5 * t16, t627, 0.5 * t22 * t626)),
                 ),
+                t121_f,
             ),
             fma(
                 t79,
-                fma(-0.5, t753, fma(0.5, t752, fma(0.5, t737, t160_f))),
-                fma(
-                    t78,
-                    fma(-0.5, t751, fma(0.5, t750, fma(0.5, t735, t159_f))),
-                    fma(t13, fma(-0.5, t747, t158_f), t14 * fma(-0.5, t745, t154_f)),
-                ),
+                fma(-0.5, t613, fma(0.5, t612, fma(0.5, t599, t126_f))),
+                fma(t22, t614, t16 * fma(-0.5, t607, t125_f)),
             ),
-            fma(t79, t681, fma(t78, t680, fma(t13, t678, t14 * t677))),
-            fma(t79, t599, fma(t78, t598, fma(t13, t596, t14 * t595))),
-            fma(t79, t517, fma(t78, t516, fma(t13, t514, t14 * t513))),
-            fma(t79, t435, fma(t78, t434, fma(t13, t432, t14 * t431))),
+            fma(t79, t546, fma(t22, t545, t16 * t543)),
+            fma(t79, t465, fma(t22, t463, t16 * t461)),
+            fma(t79, t383, fma(t22, t381, t16 * t379)),
         ],
         [
-            t756,
-            fma(t79, t758, fma(t78, t757, fma(t13, t755, t162_f))),
+            t617,
+            fma(t66, t578, t616),
+            fma(t79, t618, t128_f),
             fma(
-                t126,
+                t124,
                 fma(
-                    0.5 * t28,
-                    t710,
-                    fma(-0.5 * t24, t711, fma(-0.5 * t28, t698, 0.5 * t24 * t699)),
+                    0.5 * t30,
+                    t575,
+                    fma(-0.5 * t26, t576, fma(-0.5 * t30, t563, 0.5 * t26 * t564)),
                 ),
-                fma(t125, t758, t165_f),
+                fma(t123, t618, t131_f),
             ),
             fma(
-                t126,
-                fma(-0.5, t676, fma(0.5, t675, fma(0.5, t658, t166_f))),
-                fma(t125, t681, t167_f),
+                t124,
+                fma(-0.5, t542, fma(0.5, t541, fma(0.5, t524, t133_f))),
+                fma(t123, t546, t134_f),
             ),
-            fma(t126, t600, fma(t125, t599, t168_f)),
-            fma(t126, t518, fma(t125, t517, t169_f)),
-            fma(t126, t436, fma(t125, t435, t170_f)),
+            fma(t124, t466, fma(t123, t465, t135_f)),
+            fma(t124, t384, fma(t123, t383, t136_f)),
         ],
         [
-            t684,
-            fma(t79, t686, fma(t78, t685, fma(t13, t683, t172_f))),
-            fma(t126, t687, fma(t125, t686, t175_f)),
-            fma(t176, t687, fma(t175, t686, t178_f)),
-            fma(t176, t600, fma(t175, t599, t179_f)),
-            fma(t176, t518, fma(t175, t517, t180_f)),
-            fma(t176, t436, fma(t175, t435, t181_f)),
+            t549,
+            fma(t66, t498, t548),
+            fma(t79, t551, t138_f),
+            fma(t124, t552, fma(t123, t551, t141_f)),
+            fma(t174, t552, fma(t173, t551, t144_f)),
+            fma(t174, t466, fma(t173, t465, t145_f)),
+            fma(t174, t384, fma(t173, t383, t146_f)),
         ],
         [
-            t603,
-            fma(t79, t605, fma(t78, t604, fma(t13, t602, t183_f))),
-            fma(t126, t606, fma(t125, t605, t186_f)),
-            fma(t176, t606, fma(t175, t605, t189_f)),
-            fma(t226, t606, fma(t225, t605, t192_f)),
-            fma(t226, t518, fma(t225, t517, t193_f)),
-            fma(t226, t436, fma(t225, t435, t194_f)),
+            t469,
+            fma(t66, t416, t468),
+            fma(t79, t471, t148_f),
+            fma(t124, t472, fma(t123, t471, t151_f)),
+            fma(t174, t472, fma(t173, t471, t154_f)),
+            fma(t224, t472, fma(t223, t471, t157_f)),
+            fma(t224, t384, fma(t223, t383, t158_f)),
         ],
         [
-            t521,
-            fma(t79, t523, fma(t78, t522, fma(t13, t520, t196_f))),
-            fma(t126, t524, fma(t125, t523, t199_f)),
-            fma(t176, t524, fma(t175, t523, t202_f)),
-            fma(t226, t524, fma(t225, t523, t205_f)),
-            fma(t276, t524, fma(t275, t523, t208_f)),
-            fma(t276, t436, fma(t275, t435, t209_f)),
-        ],
-        [
-            t439,
-            fma(t79, t441, fma(t78, t440, fma(t13, t438, t211_f))),
-            fma(t126, t442, fma(t125, t441, t214_f)),
-            fma(t176, t442, fma(t175, t441, t217_f)),
-            fma(t226, t442, fma(t225, t441, t220_f)),
-            fma(t276, t442, fma(t275, t441, t223_f)),
+            t387,
+            fma(t66, t334, t386),
+            fma(t79, t389, t160_f),
+            fma(t124, t390, fma(t123, t389, t163_f)),
+            fma(t174, t390, fma(t173, t389, t166_f)),
+            fma(t224, t390, fma(t223, t389, t169_f)),
             0.0,
         ],
     ]
@@ -2140,7 +1873,6 @@ pub fn coriolis_times(
     dq: &[f64; DOF],
     v: &[f64; DOF],
 ) -> [f64; DOF] {
-    let q1 = q[0];
     let q2 = q[1];
     let q3 = q[2];
     let q4 = q[3];
@@ -2154,1802 +1886,1496 @@ pub fn coriolis_times(
     let dq5 = dq[4];
     let dq6 = dq[5];
     let dq7 = dq[6];
-    let t0 = q1.sin();
-    let t1 = q2.cos();
-    let t2 = q2.sin();
-    let t3 = q3.cos();
-    let t4 = q3.sin();
-    let t5 = q4.cos();
-    let t6 = q4.sin();
-    let t7 = q5.cos();
-    let t8 = q5.sin();
-    let t9 = q6.cos();
-    let t10 = q6.sin();
-    let t11 = q7.cos();
-    let t12 = q7.sin();
-    let t13 = q1.cos();
-    let t14 = -t0;
-    let t15 = t0;
-    let t16 = t1 * t13;
-    let t17 = -t2 * t13;
-    let t18 = t1 * t15;
-    let t19 = -t2 * t15;
-    let t20 = -t2;
-    let t21 = -t1;
-    let t22 = fma(t4, t14, t3 * t16);
-    let t23 = fma(-t4, t16, t3 * t14);
-    let t24 = -t17;
-    let t25 = p.o3y * t17;
-    let t26 = fma(t4, t13, t3 * t18);
-    let t27 = fma(-t4, t18, t3 * t13);
-    let t28 = -t19;
-    let t29 = p.o3y * t19;
-    let t30 = t3 * t20;
-    let t31 = -t4 * t20;
-    let t32 = -t21;
-    let t33 = fma(p.o3y, t21, p.o1z);
-    let t34 = fma(t6, t24, t5 * t22);
-    let t35 = fma(-t6, t22, t5 * t24);
-    let t36 = -t23;
-    let t37 = fma(p.o4x, t22, t25);
-    let t38 = fma(t6, t28, t5 * t26);
-    let t39 = fma(-t6, t26, t5 * t28);
-    let t40 = -t27;
-    let t41 = fma(p.o4x, t26, t29);
-    let t42 = fma(t6, t32, t5 * t30);
-    let t43 = fma(-t6, t30, t5 * t32);
-    let t44 = -t31;
-    let t45 = fma(p.o4x, t30, t33);
-    let t46 = fma(-t8, t36, t7 * t34);
-    let t47 = fma(-t7, t36, -t8 * t34);
-    let t48 = fma(p.o5y, t35, fma(p.o5x, t34, t37));
-    let t49 = fma(-t8, t40, t7 * t38);
-    let t50 = fma(-t7, t40, -t8 * t38);
-    let t51 = fma(p.o5y, t39, fma(p.o5x, t38, t41));
-    let t52 = fma(-t8, t44, t7 * t42);
-    let t53 = fma(-t7, t44, -t8 * t42);
-    let t54 = fma(p.o5y, t43, fma(p.o5x, t42, t45));
-    let t55 = fma(t10, t35, t9 * t46);
-    let t56 = fma(-t10, t46, t9 * t35);
-    let t57 = -t47;
-    let t58 = fma(t10, t39, t9 * t49);
-    let t59 = fma(-t10, t49, t9 * t39);
-    let t60 = -t50;
-    let t61 = fma(t10, t43, t9 * t52);
-    let t62 = fma(-t10, t52, t9 * t43);
-    let t63 = -t53;
-    let t64 = fma(t12, t57, t11 * t55);
-    let t65 = fma(-t12, t55, t11 * t57);
-    let t66 = -t56;
-    let t67 = fma(p.o7x, t55, t48);
-    let t68 = fma(t12, t60, t11 * t58);
-    let t69 = fma(-t12, t58, t11 * t60);
-    let t70 = -t59;
-    let t71 = fma(p.o7x, t58, t51);
-    let t72 = fma(t12, t63, t11 * t61);
-    let t73 = fma(-t12, t61, t11 * t63);
-    let t74 = -t62;
-    let t75 = fma(p.o7x, t61, t54);
-    let t76 = fma(p.c1y, t14, p.c1x * t13);
-    let t77 = fma(p.c1y, t13, p.c1x * t15);
-    let t78 = -p.o1z * t13;
-    let t79 = p.o1z * t14;
-    let t80 = dq2 * t14;
-    let t81 = dq2 * t13;
-    let t82 = dq2 * t78;
-    let t83 = dq2 * t79;
-    let t84 = -dq1 * t13;
-    let t85 = dq1 * t14;
-    let t86 = fma(-t14, t81, t13 * t80);
-    let t87 = -dq1 * t79;
-    let t88 = dq1 * t78;
-    let t89 = fma(-t14, t83, fma(t13, t82, fma(-t78, t81, t79 * t80)));
-    let t90 = fma(p.c2z, t14, fma(p.c2y, t17, p.c2x * t16));
-    let t91 = fma(p.c2z, t13, fma(p.c2y, t19, p.c2x * t18));
-    let t92 = fma(p.c2y, t21, fma(p.c2x, t20, p.o1z));
-    let t93 = fma(p.i2xz, t14, fma(p.i2xy, t17, p.i2xx * t16));
-    let t94 = fma(p.i2yz, t14, fma(p.i2yy, t17, p.i2xy * t16));
-    let t95 = fma(p.i2zz, t14, fma(p.i2yz, t17, p.i2xz * t16));
-    let t96 = fma(p.i2xz, t13, fma(p.i2xy, t19, p.i2xx * t18));
-    let t97 = fma(p.i2yz, t13, fma(p.i2yy, t19, p.i2xy * t18));
-    let t98 = fma(t14, t95, fma(t17, t94, t16 * t93));
-    let t99 = fma(t13, t95, fma(t19, t94, t18 * t93));
-    let t100 = fma(t21, t94, t20 * t93);
-    let t101 = fma(
+    let t0 = q2.cos();
+    let t1 = q3.cos();
+    let t2 = q3.sin();
+    let t3 = q4.cos();
+    let t4 = q4.sin();
+    let t5 = q5.cos();
+    let t6 = q5.sin();
+    let t7 = q6.cos();
+    let t8 = q6.sin();
+    let t9 = q7.cos();
+    let t10 = q7.sin();
+    let t11 = t0;
+    let t12 = -q2.sin();
+    let t13 = -t0;
+    let t14 = t1 * t11;
+    let t15 = -t2 * t11;
+    let t16 = -t12;
+    let t17 = p.o3y * t12;
+    let t18 = t2;
+    let t19 = t1;
+    let t20 = t1 * t12;
+    let t21 = -t2 * t12;
+    let t22 = -t13;
+    let t23 = p.o3y * t13;
+    let t24 = fma(t4, t16, t3 * t14);
+    let t25 = fma(-t4, t14, t3 * t16);
+    let t26 = -t15;
+    let t27 = fma(p.o4x, t14, t17);
+    let t28 = t3 * t18;
+    let t29 = -t4 * t18;
+    let t30 = -t19;
+    let t31 = p.o4x * t18;
+    let t32 = fma(t4, t22, t3 * t20);
+    let t33 = fma(-t4, t20, t3 * t22);
+    let t34 = -t21;
+    let t35 = fma(p.o4x, t20, t23);
+    let t36 = fma(-t6, t26, t5 * t24);
+    let t37 = fma(-t5, t26, -t6 * t24);
+    let t38 = fma(p.o5y, t25, fma(p.o5x, t24, t27));
+    let t39 = fma(-t6, t30, t5 * t28);
+    let t40 = fma(-t5, t30, -t6 * t28);
+    let t41 = fma(p.o5y, t29, fma(p.o5x, t28, t31));
+    let t42 = fma(-t6, t34, t5 * t32);
+    let t43 = fma(-t5, t34, -t6 * t32);
+    let t44 = fma(p.o5y, t33, fma(p.o5x, t32, t35));
+    let t45 = fma(t8, t25, t7 * t36);
+    let t46 = fma(-t8, t36, t7 * t25);
+    let t47 = -t37;
+    let t48 = fma(t8, t29, t7 * t39);
+    let t49 = fma(-t8, t39, t7 * t29);
+    let t50 = -t40;
+    let t51 = fma(t8, t33, t7 * t42);
+    let t52 = fma(-t8, t42, t7 * t33);
+    let t53 = -t43;
+    let t54 = fma(t10, t47, t9 * t45);
+    let t55 = fma(-t10, t45, t9 * t47);
+    let t56 = -t46;
+    let t57 = fma(p.o7x, t45, t38);
+    let t58 = fma(t10, t50, t9 * t48);
+    let t59 = fma(-t10, t48, t9 * t50);
+    let t60 = -t49;
+    let t61 = fma(p.o7x, t48, t41);
+    let t62 = fma(t10, t53, t9 * t51);
+    let t63 = fma(-t10, t51, t9 * t53);
+    let t64 = -t52;
+    let t65 = fma(p.o7x, t51, t44);
+    let t66 = -dq1;
+    let t67 = fma(p.c2y, t12, p.c2x * t11);
+    let t68 = fma(p.c2y, t13, p.c2x * t12);
+    let t69 = fma(p.i2yz, t12, p.i2xz * t11);
+    let t70 = fma(
         t13,
-        fma(p.i2zz, t13, fma(p.i2yz, t19, p.i2xz * t18)),
-        fma(t19, t97, t18 * t96),
+        fma(p.i2yy, t12, p.i2xy * t11),
+        t12 * fma(p.i2xy, t12, p.i2xx * t11),
     );
-    let t102 = fma(t21, t97, t20 * t96);
-    let t103 = fma(
-        t21,
-        fma(p.i2yy, t21, p.i2xy * t20),
-        t20 * fma(p.i2xy, t21, p.i2xx * t20),
-    );
-    let t104 = p.m2 * t90;
-    let t105 = p.m2 * t91;
-    let t106 = p.m2 * t92;
-    let t107 = p.m2 * fma(t92, t92, fma(t91, t91, t90 * t90));
-    let t108 = fma(-t90, t104, t98) + t107;
-    let t109 = fma(-t91, t104, t99);
-    let t110 = fma(-t92, t104, t100);
-    let t111 = fma(-t91, t105, t101 + t107);
-    let t112 = fma(-t92, t105, t102);
-    let t113 = fma(-t92, t106, t103 + t107);
-    let t114 = fma(-dq1, t91, fma(t81, t92, t82));
-    let t115 = fma(-t80, t92, fma(dq1, t90, t83));
-    let t116 = fma(-t81, t90, t80 * t91);
-    let t117 = t81 * t100;
-    let t118 = dq1 * t99;
-    let t119 = t80 * t102;
-    let t120 = p.m2 * t114;
-    let t121 = p.m2 * t115;
-    let t122 = p.m2 * t116;
-    let t123 = p.m2 * fma(t92, t116, fma(t91, t115, t90 * t114));
-    let t124 = fma(-t28, t33, t29 * t32);
-    let t125 = fma(-t25, t32, t24 * t33);
-    let t126 = fma(-t24, t29, t25 * t28);
-    let t127 = fma(dq3, t24, t80);
-    let t128 = fma(dq3, t28, t81);
-    let t129 = fma(dq3, t32, dq1);
-    let t130 = fma(dq3, t124, t82);
-    let t131 = fma(dq3, t125, t83);
-    let t132 = dq3 * t126;
-    let t133 = fma(-t28, t129, t32 * t128);
-    let t134 = fma(-t32, t127, t24 * t129);
-    let t135 = fma(-t24, t128, t28 * t127);
-    let t136 = fma(-t28, t132, fma(t32, t131, fma(-t125, t129, t126 * t128)));
-    let t137 = fma(-t32, t130, fma(t24, t132, fma(-t126, t127, t124 * t129)));
-    let t138 = fma(-t24, t131, fma(t28, t130, fma(-t124, t128, t125 * t127)));
-    let t139 = fma(p.c3z, t24, fma(p.c3y, t23, fma(p.c3x, t22, t25)));
-    let t140 = fma(p.c3z, t28, fma(p.c3y, t27, fma(p.c3x, t26, t29)));
-    let t141 = fma(p.c3z, t32, fma(p.c3y, t31, fma(p.c3x, t30, t33)));
-    let t142 = fma(p.i3xz, t24, fma(p.i3xy, t23, p.i3xx * t22));
-    let t143 = fma(p.i3yz, t24, fma(p.i3yy, t23, p.i3xy * t22));
-    let t144 = fma(p.i3zz, t24, fma(p.i3yz, t23, p.i3xz * t22));
-    let t145 = fma(p.i3xz, t28, fma(p.i3xy, t27, p.i3xx * t26));
-    let t146 = fma(p.i3yz, t28, fma(p.i3yy, t27, p.i3xy * t26));
-    let t147 = fma(p.i3zz, t28, fma(p.i3yz, t27, p.i3xz * t26));
-    let t148 = fma(t24, t144, fma(t23, t143, t22 * t142));
-    let t149 = fma(t28, t144, fma(t27, t143, t26 * t142));
-    let t150 = fma(t32, t144, fma(t31, t143, t30 * t142));
-    let t151 = fma(t28, t147, fma(t27, t146, t26 * t145));
-    let t152 = fma(t32, t147, fma(t31, t146, t30 * t145));
-    let t153 = fma(
-        t32,
-        fma(p.i3zz, t32, fma(p.i3yz, t31, p.i3xz * t30)),
+    let t71 = p.m2 * t67;
+    let t72 = fma(-p.c2z, t71, t69);
+    let t73 = fma(-t68, t71, t70);
+    let t74 = dq1 * t67;
+    let t75 = -dq2 * t67;
+    let t76 = p.m2 * t74;
+    let t77 = p.m2 * t75;
+    let t78 = p.m2 * fma(t68, t75, fma(p.c2z, t74, t67 * fma(-dq1, p.c2z, dq2 * t68)));
+    let t79 = fma(-t17, t22, t16 * t23);
+    let t80 = dq3 * t16;
+    let t81 = fma(dq3, t22, dq1);
+    let t82 = dq3 * t79;
+    let t83 = dq2 * t22;
+    let t84 = fma(-t22, t80, t16 * t81);
+    let t85 = -dq2 * t16;
+    let t86 = fma(-t79, t81, t22 * t82);
+    let t87 = fma(-t16, t82, t79 * t80);
+    let t88 = fma(p.c3z, t16, fma(p.c3y, t15, fma(p.c3x, t14, t17)));
+    let t89 = fma(p.c3y, t19, p.c3x * t18);
+    let t90 = fma(p.c3z, t22, fma(p.c3y, t21, fma(p.c3x, t20, t23)));
+    let t91 = fma(p.i3xz, t16, fma(p.i3xy, t15, p.i3xx * t14));
+    let t92 = fma(p.i3yz, t16, fma(p.i3yy, t15, p.i3xy * t14));
+    let t93 = fma(p.i3zz, t16, fma(p.i3yz, t15, p.i3xz * t14));
+    let t94 = fma(p.i3xy, t19, p.i3xx * t18);
+    let t95 = fma(p.i3yy, t19, p.i3xy * t18);
+    let t96 = fma(t16, t93, fma(t15, t92, t14 * t91));
+    let t97 = fma(t19, t92, t18 * t91);
+    let t98 = fma(t22, t93, fma(t21, t92, t20 * t91));
+    let t99 = fma(t19, t95, t18 * t94);
+    let t100 = fma(t22, fma(p.i3yz, t19, p.i3xz * t18), fma(t21, t95, t20 * t94));
+    let t101 = fma(
+        t22,
+        fma(p.i3zz, t22, fma(p.i3yz, t21, p.i3xz * t20)),
         fma(
-            t31,
-            fma(p.i3yz, t32, fma(p.i3yy, t31, p.i3xy * t30)),
-            t30 * fma(p.i3xz, t32, fma(p.i3xy, t31, p.i3xx * t30)),
+            t21,
+            fma(p.i3yz, t22, fma(p.i3yy, t21, p.i3xy * t20)),
+            t20 * fma(p.i3xz, t22, fma(p.i3xy, t21, p.i3xx * t20)),
         ),
     );
-    let t154 = p.m3 * t139;
-    let t155 = p.m3 * t140;
-    let t156 = p.m3 * t141;
-    let t157 = p.m3 * fma(t141, t141, fma(t140, t140, t139 * t139));
-    let t158 = fma(-t139, t154, t148) + t157;
-    let t159 = fma(-t140, t154, t149);
-    let t160 = fma(-t141, t154, t150);
-    let t161 = fma(-t140, t155, t151 + t157);
-    let t162 = fma(-t141, t155, t152);
-    let t163 = fma(-t141, t156, t153 + t157);
-    let t164 = fma(-t129, t140, fma(t128, t141, t130));
-    let t165 = fma(-t127, t141, fma(t129, t139, t131));
-    let t166 = fma(-t128, t139, fma(t127, t140, t132));
-    let t167 = t128 * t150;
-    let t168 = t129 * t149;
-    let t169 = t127 * t152;
-    let t170 = p.m3 * t164;
-    let t171 = p.m3 * t165;
-    let t172 = p.m3 * t166;
-    let t173 = p.m3 * fma(t141, t166, fma(t140, t165, t139 * t164));
-    let t174 = fma(-t40, t45, t41 * t44);
-    let t175 = fma(-t37, t44, t36 * t45);
-    let t176 = fma(-t36, t41, t37 * t40);
-    let t177 = fma(dq4, t36, t127);
-    let t178 = fma(dq4, t40, t128);
-    let t179 = fma(dq4, t44, t129);
-    let t180 = fma(dq4, t174, t130);
-    let t181 = fma(dq4, t175, t131);
-    let t182 = fma(dq4, t176, t132);
-    let t183 = fma(-t40, t179, t44 * t178);
-    let t184 = fma(-t44, t177, t36 * t179);
-    let t185 = fma(-t36, t178, t40 * t177);
-    let t186 = fma(-t40, t182, fma(t44, t181, fma(-t175, t179, t176 * t178)));
-    let t187 = fma(-t44, t180, fma(t36, t182, fma(-t176, t177, t174 * t179)));
-    let t188 = fma(-t36, t181, fma(t40, t180, fma(-t174, t178, t175 * t177)));
-    let t189 = fma(p.c4z, t36, fma(p.c4y, t35, fma(p.c4x, t34, t37)));
-    let t190 = fma(p.c4z, t40, fma(p.c4y, t39, fma(p.c4x, t38, t41)));
-    let t191 = fma(p.c4z, t44, fma(p.c4y, t43, fma(p.c4x, t42, t45)));
-    let t192 = fma(p.i4xz, t36, fma(p.i4xy, t35, p.i4xx * t34));
-    let t193 = fma(p.i4yz, t36, fma(p.i4yy, t35, p.i4xy * t34));
-    let t194 = fma(p.i4zz, t36, fma(p.i4yz, t35, p.i4xz * t34));
-    let t195 = fma(p.i4xz, t40, fma(p.i4xy, t39, p.i4xx * t38));
-    let t196 = fma(p.i4yz, t40, fma(p.i4yy, t39, p.i4xy * t38));
-    let t197 = fma(p.i4zz, t40, fma(p.i4yz, t39, p.i4xz * t38));
-    let t198 = fma(t36, t194, fma(t35, t193, t34 * t192));
-    let t199 = fma(t40, t194, fma(t39, t193, t38 * t192));
-    let t200 = fma(t44, t194, fma(t43, t193, t42 * t192));
-    let t201 = fma(t40, t197, fma(t39, t196, t38 * t195));
-    let t202 = fma(t44, t197, fma(t43, t196, t42 * t195));
-    let t203 = fma(
-        t44,
-        fma(p.i4zz, t44, fma(p.i4yz, t43, p.i4xz * t42)),
+    let t102 = p.m3 * t88;
+    let t103 = p.m3 * t89;
+    let t104 = p.m3 * t90;
+    let t105 = p.m3 * fma(t90, t90, fma(t89, t89, t88 * t88));
+    let t106 = fma(-t88, t102, t96) + t105;
+    let t107 = fma(-t89, t102, t97);
+    let t108 = fma(-t90, t102, t98);
+    let t109 = fma(-t89, t103, t99 + t105);
+    let t110 = fma(-t90, t103, t100);
+    let t111 = fma(-t90, t104, t101 + t105);
+    let t112 = fma(-t81, t89, dq2 * t90);
+    let t113 = fma(-t80, t90, fma(t81, t88, t82));
+    let t114 = fma(-dq2, t88, t80 * t89);
+    let t115 = dq2 * t98;
+    let t116 = t81 * t97;
+    let t117 = t80 * t100;
+    let t118 = p.m3 * t112;
+    let t119 = p.m3 * t113;
+    let t120 = p.m3 * t114;
+    let t121 = p.m3 * fma(t90, t114, fma(t89, t113, t88 * t112));
+    let t122 = fma(-t30, t35, t31 * t34);
+    let t123 = fma(-t27, t34, t26 * t35);
+    let t124 = fma(-t26, t31, t27 * t30);
+    let t125 = fma(dq4, t26, t80);
+    let t126 = fma(dq4, t30, dq2);
+    let t127 = fma(dq4, t34, t81);
+    let t128 = dq4 * t122;
+    let t129 = fma(dq4, t123, t82);
+    let t130 = dq4 * t124;
+    let t131 = fma(-t30, t127, t34 * t126);
+    let t132 = fma(-t34, t125, t26 * t127);
+    let t133 = fma(-t26, t126, t30 * t125);
+    let t134 = fma(-t30, t130, fma(t34, t129, fma(-t123, t127, t124 * t126)));
+    let t135 = fma(-t34, t128, fma(t26, t130, fma(-t124, t125, t122 * t127)));
+    let t136 = fma(-t26, t129, fma(t30, t128, fma(-t122, t126, t123 * t125)));
+    let t137 = fma(p.c4z, t26, fma(p.c4y, t25, fma(p.c4x, t24, t27)));
+    let t138 = fma(p.c4z, t30, fma(p.c4y, t29, fma(p.c4x, t28, t31)));
+    let t139 = fma(p.c4z, t34, fma(p.c4y, t33, fma(p.c4x, t32, t35)));
+    let t140 = fma(p.i4xz, t26, fma(p.i4xy, t25, p.i4xx * t24));
+    let t141 = fma(p.i4yz, t26, fma(p.i4yy, t25, p.i4xy * t24));
+    let t142 = fma(p.i4zz, t26, fma(p.i4yz, t25, p.i4xz * t24));
+    let t143 = fma(p.i4xz, t30, fma(p.i4xy, t29, p.i4xx * t28));
+    let t144 = fma(p.i4yz, t30, fma(p.i4yy, t29, p.i4xy * t28));
+    let t145 = fma(p.i4zz, t30, fma(p.i4yz, t29, p.i4xz * t28));
+    let t146 = fma(t26, t142, fma(t25, t141, t24 * t140));
+    let t147 = fma(t30, t142, fma(t29, t141, t28 * t140));
+    let t148 = fma(t34, t142, fma(t33, t141, t32 * t140));
+    let t149 = fma(t30, t145, fma(t29, t144, t28 * t143));
+    let t150 = fma(t34, t145, fma(t33, t144, t32 * t143));
+    let t151 = fma(
+        t34,
+        fma(p.i4zz, t34, fma(p.i4yz, t33, p.i4xz * t32)),
+        fma(
+            t33,
+            fma(p.i4yz, t34, fma(p.i4yy, t33, p.i4xy * t32)),
+            t32 * fma(p.i4xz, t34, fma(p.i4xy, t33, p.i4xx * t32)),
+        ),
+    );
+    let t152 = p.m4 * t137;
+    let t153 = p.m4 * t138;
+    let t154 = p.m4 * t139;
+    let t155 = p.m4 * fma(t139, t139, fma(t138, t138, t137 * t137));
+    let t156 = fma(-t137, t152, t146) + t155;
+    let t157 = fma(-t138, t152, t147);
+    let t158 = fma(-t139, t152, t148);
+    let t159 = fma(-t138, t153, t149 + t155);
+    let t160 = fma(-t139, t153, t150);
+    let t161 = fma(-t139, t154, t151 + t155);
+    let t162 = fma(-t127, t138, fma(t126, t139, t128));
+    let t163 = fma(-t125, t139, fma(t127, t137, t129));
+    let t164 = fma(-t126, t137, fma(t125, t138, t130));
+    let t165 = t126 * t148;
+    let t166 = t127 * t147;
+    let t167 = t125 * t150;
+    let t168 = p.m4 * t162;
+    let t169 = p.m4 * t163;
+    let t170 = p.m4 * t164;
+    let t171 = p.m4 * fma(t139, t164, fma(t138, t163, t137 * t162));
+    let t172 = fma(-t29, t44, t33 * t41);
+    let t173 = fma(-t33, t38, t25 * t44);
+    let t174 = fma(-t25, t41, t29 * t38);
+    let t175 = fma(dq5, t25, t125);
+    let t176 = fma(dq5, t29, t126);
+    let t177 = fma(dq5, t33, t127);
+    let t178 = fma(dq5, t172, t128);
+    let t179 = fma(dq5, t173, t129);
+    let t180 = fma(dq5, t174, t130);
+    let t181 = fma(-t29, t177, t33 * t176);
+    let t182 = fma(-t33, t175, t25 * t177);
+    let t183 = fma(-t25, t176, t29 * t175);
+    let t184 = fma(-t29, t180, fma(t33, t179, fma(-t173, t177, t174 * t176)));
+    let t185 = fma(-t33, t178, fma(t25, t180, fma(-t174, t175, t172 * t177)));
+    let t186 = fma(-t25, t179, fma(t29, t178, fma(-t172, t176, t173 * t175)));
+    let t187 = fma(p.c5z, t25, fma(p.c5y, t37, fma(p.c5x, t36, t38)));
+    let t188 = fma(p.c5z, t29, fma(p.c5y, t40, fma(p.c5x, t39, t41)));
+    let t189 = fma(p.c5z, t33, fma(p.c5y, t43, fma(p.c5x, t42, t44)));
+    let t190 = fma(p.i5xz, t25, fma(p.i5xy, t37, p.i5xx * t36));
+    let t191 = fma(p.i5yz, t25, fma(p.i5yy, t37, p.i5xy * t36));
+    let t192 = fma(p.i5zz, t25, fma(p.i5yz, t37, p.i5xz * t36));
+    let t193 = fma(p.i5xz, t29, fma(p.i5xy, t40, p.i5xx * t39));
+    let t194 = fma(p.i5yz, t29, fma(p.i5yy, t40, p.i5xy * t39));
+    let t195 = fma(p.i5zz, t29, fma(p.i5yz, t40, p.i5xz * t39));
+    let t196 = fma(t25, t192, fma(t37, t191, t36 * t190));
+    let t197 = fma(t29, t192, fma(t40, t191, t39 * t190));
+    let t198 = fma(t33, t192, fma(t43, t191, t42 * t190));
+    let t199 = fma(t29, t195, fma(t40, t194, t39 * t193));
+    let t200 = fma(t33, t195, fma(t43, t194, t42 * t193));
+    let t201 = fma(
+        t33,
+        fma(p.i5zz, t33, fma(p.i5yz, t43, p.i5xz * t42)),
         fma(
             t43,
-            fma(p.i4yz, t44, fma(p.i4yy, t43, p.i4xy * t42)),
-            t42 * fma(p.i4xz, t44, fma(p.i4xy, t43, p.i4xx * t42)),
+            fma(p.i5yz, t33, fma(p.i5yy, t43, p.i5xy * t42)),
+            t42 * fma(p.i5xz, t33, fma(p.i5xy, t43, p.i5xx * t42)),
         ),
     );
-    let t204 = p.m4 * t189;
-    let t205 = p.m4 * t190;
-    let t206 = p.m4 * t191;
-    let t207 = p.m4 * fma(t191, t191, fma(t190, t190, t189 * t189));
-    let t208 = fma(-t189, t204, t198) + t207;
-    let t209 = fma(-t190, t204, t199);
-    let t210 = fma(-t191, t204, t200);
-    let t211 = fma(-t190, t205, t201 + t207);
-    let t212 = fma(-t191, t205, t202);
-    let t213 = fma(-t191, t206, t203 + t207);
-    let t214 = fma(-t179, t190, fma(t178, t191, t180));
-    let t215 = fma(-t177, t191, fma(t179, t189, t181));
-    let t216 = fma(-t178, t189, fma(t177, t190, t182));
-    let t217 = t178 * t200;
-    let t218 = t179 * t199;
-    let t219 = t177 * t202;
-    let t220 = p.m4 * t214;
-    let t221 = p.m4 * t215;
-    let t222 = p.m4 * t216;
-    let t223 = p.m4 * fma(t191, t216, fma(t190, t215, t189 * t214));
-    let t224 = fma(-t39, t54, t43 * t51);
-    let t225 = fma(-t43, t48, t35 * t54);
-    let t226 = fma(-t35, t51, t39 * t48);
-    let t227 = fma(dq5, t35, t177);
-    let t228 = fma(dq5, t39, t178);
-    let t229 = fma(dq5, t43, t179);
-    let t230 = fma(dq5, t224, t180);
-    let t231 = fma(dq5, t225, t181);
-    let t232 = fma(dq5, t226, t182);
-    let t233 = fma(-t39, t229, t43 * t228);
-    let t234 = fma(-t43, t227, t35 * t229);
-    let t235 = fma(-t35, t228, t39 * t227);
-    let t236 = fma(-t39, t232, fma(t43, t231, fma(-t225, t229, t226 * t228)));
-    let t237 = fma(-t43, t230, fma(t35, t232, fma(-t226, t227, t224 * t229)));
-    let t238 = fma(-t35, t231, fma(t39, t230, fma(-t224, t228, t225 * t227)));
-    let t239 = fma(p.c5z, t35, fma(p.c5y, t47, fma(p.c5x, t46, t48)));
-    let t240 = fma(p.c5z, t39, fma(p.c5y, t50, fma(p.c5x, t49, t51)));
-    let t241 = fma(p.c5z, t43, fma(p.c5y, t53, fma(p.c5x, t52, t54)));
-    let t242 = fma(p.i5xz, t35, fma(p.i5xy, t47, p.i5xx * t46));
-    let t243 = fma(p.i5yz, t35, fma(p.i5yy, t47, p.i5xy * t46));
-    let t244 = fma(p.i5zz, t35, fma(p.i5yz, t47, p.i5xz * t46));
-    let t245 = fma(p.i5xz, t39, fma(p.i5xy, t50, p.i5xx * t49));
-    let t246 = fma(p.i5yz, t39, fma(p.i5yy, t50, p.i5xy * t49));
-    let t247 = fma(p.i5zz, t39, fma(p.i5yz, t50, p.i5xz * t49));
-    let t248 = fma(t35, t244, fma(t47, t243, t46 * t242));
-    let t249 = fma(t39, t244, fma(t50, t243, t49 * t242));
-    let t250 = fma(t43, t244, fma(t53, t243, t52 * t242));
-    let t251 = fma(t39, t247, fma(t50, t246, t49 * t245));
-    let t252 = fma(t43, t247, fma(t53, t246, t52 * t245));
-    let t253 = fma(
-        t43,
-        fma(p.i5zz, t43, fma(p.i5yz, t53, p.i5xz * t52)),
+    let t202 = p.m5 * t187;
+    let t203 = p.m5 * t188;
+    let t204 = p.m5 * t189;
+    let t205 = p.m5 * fma(t189, t189, fma(t188, t188, t187 * t187));
+    let t206 = fma(-t187, t202, t196) + t205;
+    let t207 = fma(-t188, t202, t197);
+    let t208 = fma(-t189, t202, t198);
+    let t209 = fma(-t188, t203, t199 + t205);
+    let t210 = fma(-t189, t203, t200);
+    let t211 = fma(-t189, t204, t201 + t205);
+    let t212 = fma(-t177, t188, fma(t176, t189, t178));
+    let t213 = fma(-t175, t189, fma(t177, t187, t179));
+    let t214 = fma(-t176, t187, fma(t175, t188, t180));
+    let t215 = t176 * t198;
+    let t216 = t177 * t197;
+    let t217 = t175 * t200;
+    let t218 = p.m5 * t212;
+    let t219 = p.m5 * t213;
+    let t220 = p.m5 * t214;
+    let t221 = p.m5 * fma(t189, t214, fma(t188, t213, t187 * t212));
+    let t222 = fma(-t44, t50, t41 * t53);
+    let t223 = fma(-t38, t53, t44 * t47);
+    let t224 = fma(-t41, t47, t38 * t50);
+    let t225 = fma(dq6, t47, t175);
+    let t226 = fma(dq6, t50, t176);
+    let t227 = fma(dq6, t53, t177);
+    let t228 = fma(dq6, t222, t178);
+    let t229 = fma(dq6, t223, t179);
+    let t230 = fma(dq6, t224, t180);
+    let t231 = fma(-t50, t227, t53 * t226);
+    let t232 = fma(-t53, t225, t47 * t227);
+    let t233 = fma(-t47, t226, t50 * t225);
+    let t234 = fma(-t50, t230, fma(t53, t229, fma(-t223, t227, t224 * t226)));
+    let t235 = fma(-t53, t228, fma(t47, t230, fma(-t224, t225, t222 * t227)));
+    let t236 = fma(-t47, t229, fma(t50, t228, fma(-t222, t226, t223 * t225)));
+    let t237 = fma(p.c6z, t47, fma(p.c6y, t46, fma(p.c6x, t45, t38)));
+    let t238 = fma(p.c6z, t50, fma(p.c6y, t49, fma(p.c6x, t48, t41)));
+    let t239 = fma(p.c6z, t53, fma(p.c6y, t52, fma(p.c6x, t51, t44)));
+    let t240 = fma(p.i6xz, t47, fma(p.i6xy, t46, p.i6xx * t45));
+    let t241 = fma(p.i6yz, t47, fma(p.i6yy, t46, p.i6xy * t45));
+    let t242 = fma(p.i6zz, t47, fma(p.i6yz, t46, p.i6xz * t45));
+    let t243 = fma(p.i6xz, t50, fma(p.i6xy, t49, p.i6xx * t48));
+    let t244 = fma(p.i6yz, t50, fma(p.i6yy, t49, p.i6xy * t48));
+    let t245 = fma(p.i6zz, t50, fma(p.i6yz, t49, p.i6xz * t48));
+    let t246 = fma(t47, t242, fma(t46, t241, t45 * t240));
+    let t247 = fma(t50, t242, fma(t49, t241, t48 * t240));
+    let t248 = fma(t53, t242, fma(t52, t241, t51 * t240));
+    let t249 = fma(t50, t245, fma(t49, t244, t48 * t243));
+    let t250 = fma(t53, t245, fma(t52, t244, t51 * t243));
+    let t251 = fma(
+        t53,
+        fma(p.i6zz, t53, fma(p.i6yz, t52, p.i6xz * t51)),
         fma(
-            t53,
-            fma(p.i5yz, t43, fma(p.i5yy, t53, p.i5xy * t52)),
-            t52 * fma(p.i5xz, t43, fma(p.i5xy, t53, p.i5xx * t52)),
+            t52,
+            fma(p.i6yz, t53, fma(p.i6yy, t52, p.i6xy * t51)),
+            t51 * fma(p.i6xz, t53, fma(p.i6xy, t52, p.i6xx * t51)),
         ),
     );
-    let t254 = p.m5 * t239;
-    let t255 = p.m5 * t240;
-    let t256 = p.m5 * t241;
-    let t257 = p.m5 * fma(t241, t241, fma(t240, t240, t239 * t239));
-    let t258 = fma(-t239, t254, t248) + t257;
-    let t259 = fma(-t240, t254, t249);
-    let t260 = fma(-t241, t254, t250);
-    let t261 = fma(-t240, t255, t251 + t257);
-    let t262 = fma(-t241, t255, t252);
-    let t263 = fma(-t241, t256, t253 + t257);
-    let t264 = fma(-t229, t240, fma(t228, t241, t230));
-    let t265 = fma(-t227, t241, fma(t229, t239, t231));
-    let t266 = fma(-t228, t239, fma(t227, t240, t232));
-    let t267 = t228 * t250;
-    let t268 = t229 * t249;
-    let t269 = t227 * t252;
-    let t270 = p.m5 * t264;
-    let t271 = p.m5 * t265;
-    let t272 = p.m5 * t266;
-    let t273 = p.m5 * fma(t241, t266, fma(t240, t265, t239 * t264));
-    let t274 = fma(-t54, t60, t51 * t63);
-    let t275 = fma(-t48, t63, t54 * t57);
-    let t276 = fma(-t51, t57, t48 * t60);
-    let t277 = fma(dq6, t57, t227);
-    let t278 = fma(dq6, t60, t228);
-    let t279 = fma(dq6, t63, t229);
-    let t280 = fma(dq6, t274, t230);
-    let t281 = fma(dq6, t275, t231);
-    let t282 = fma(dq6, t276, t232);
-    let t283 = fma(-t60, t279, t63 * t278);
-    let t284 = fma(-t63, t277, t57 * t279);
-    let t285 = fma(-t57, t278, t60 * t277);
-    let t286 = fma(-t60, t282, fma(t63, t281, fma(-t275, t279, t276 * t278)));
-    let t287 = fma(-t63, t280, fma(t57, t282, fma(-t276, t277, t274 * t279)));
-    let t288 = fma(-t57, t281, fma(t60, t280, fma(-t274, t278, t275 * t277)));
-    let t289 = fma(p.c6z, t57, fma(p.c6y, t56, fma(p.c6x, t55, t48)));
-    let t290 = fma(p.c6z, t60, fma(p.c6y, t59, fma(p.c6x, t58, t51)));
-    let t291 = fma(p.c6z, t63, fma(p.c6y, t62, fma(p.c6x, t61, t54)));
-    let t292 = fma(p.i6xz, t57, fma(p.i6xy, t56, p.i6xx * t55));
-    let t293 = fma(p.i6yz, t57, fma(p.i6yy, t56, p.i6xy * t55));
-    let t294 = fma(p.i6zz, t57, fma(p.i6yz, t56, p.i6xz * t55));
-    let t295 = fma(p.i6xz, t60, fma(p.i6xy, t59, p.i6xx * t58));
-    let t296 = fma(p.i6yz, t60, fma(p.i6yy, t59, p.i6xy * t58));
-    let t297 = fma(p.i6zz, t60, fma(p.i6yz, t59, p.i6xz * t58));
-    let t298 = fma(t57, t294, fma(t56, t293, t55 * t292));
-    let t299 = fma(t60, t294, fma(t59, t293, t58 * t292));
-    let t300 = fma(t63, t294, fma(t62, t293, t61 * t292));
-    let t301 = fma(t60, t297, fma(t59, t296, t58 * t295));
-    let t302 = fma(t63, t297, fma(t62, t296, t61 * t295));
-    let t303 = fma(
-        t63,
-        fma(p.i6zz, t63, fma(p.i6yz, t62, p.i6xz * t61)),
+    let t252 = p.m6 * t237;
+    let t253 = p.m6 * t238;
+    let t254 = p.m6 * t239;
+    let t255 = p.m6 * fma(t239, t239, fma(t238, t238, t237 * t237));
+    let t256 = fma(-t237, t252, t246) + t255;
+    let t257 = fma(-t238, t252, t247);
+    let t258 = fma(-t239, t252, t248);
+    let t259 = fma(-t238, t253, t249 + t255);
+    let t260 = fma(-t239, t253, t250);
+    let t261 = fma(-t239, t254, t251 + t255);
+    let t262 = fma(-t227, t238, fma(t226, t239, t228));
+    let t263 = fma(-t225, t239, fma(t227, t237, t229));
+    let t264 = fma(-t226, t237, fma(t225, t238, t230));
+    let t265 = t226 * t248;
+    let t266 = t227 * t247;
+    let t267 = t225 * t250;
+    let t268 = p.m6 * t262;
+    let t269 = p.m6 * t263;
+    let t270 = p.m6 * t264;
+    let t271 = p.m6 * fma(t239, t264, fma(t238, t263, t237 * t262));
+    let t272 = fma(-t60, t65, t61 * t64);
+    let t273 = fma(-t57, t64, t56 * t65);
+    let t274 = fma(-t56, t61, t57 * t60);
+    let t275 = fma(dq7, t56, t225);
+    let t276 = fma(dq7, t60, t226);
+    let t277 = fma(dq7, t64, t227);
+    let t278 = fma(dq7, t272, t228);
+    let t279 = fma(dq7, t273, t229);
+    let t280 = fma(dq7, t274, t230);
+    let t281 = fma(-t60, t277, t64 * t276);
+    let t282 = fma(-t64, t275, t56 * t277);
+    let t283 = fma(-t56, t276, t60 * t275);
+    let t284 = fma(-t60, t280, fma(t64, t279, fma(-t273, t277, t274 * t276)));
+    let t285 = fma(-t64, t278, fma(t56, t280, fma(-t274, t275, t272 * t277)));
+    let t286 = fma(-t56, t279, fma(t60, t278, fma(-t272, t276, t273 * t275)));
+    let t287 = fma(p.c7z, t56, fma(p.c7y, t55, fma(p.c7x, t54, t57)));
+    let t288 = fma(p.c7z, t60, fma(p.c7y, t59, fma(p.c7x, t58, t61)));
+    let t289 = fma(p.c7z, t64, fma(p.c7y, t63, fma(p.c7x, t62, t65)));
+    let t290 = fma(p.i7xz, t56, fma(p.i7xy, t55, p.i7xx * t54));
+    let t291 = fma(p.i7yz, t56, fma(p.i7yy, t55, p.i7xy * t54));
+    let t292 = fma(p.i7zz, t56, fma(p.i7yz, t55, p.i7xz * t54));
+    let t293 = fma(p.i7xz, t60, fma(p.i7xy, t59, p.i7xx * t58));
+    let t294 = fma(p.i7yz, t60, fma(p.i7yy, t59, p.i7xy * t58));
+    let t295 = fma(p.i7zz, t60, fma(p.i7yz, t59, p.i7xz * t58));
+    let t296 = fma(t56, t292, fma(t55, t291, t54 * t290));
+    let t297 = fma(t60, t292, fma(t59, t291, t58 * t290));
+    let t298 = fma(t64, t292, fma(t63, t291, t62 * t290));
+    let t299 = fma(t60, t295, fma(t59, t294, t58 * t293));
+    let t300 = fma(t64, t295, fma(t63, t294, t62 * t293));
+    let t301 = fma(
+        t64,
+        fma(p.i7zz, t64, fma(p.i7yz, t63, p.i7xz * t62)),
         fma(
-            t62,
-            fma(p.i6yz, t63, fma(p.i6yy, t62, p.i6xy * t61)),
-            t61 * fma(p.i6xz, t63, fma(p.i6xy, t62, p.i6xx * t61)),
+            t63,
+            fma(p.i7yz, t64, fma(p.i7yy, t63, p.i7xy * t62)),
+            t62 * fma(p.i7xz, t64, fma(p.i7xy, t63, p.i7xx * t62)),
         ),
     );
-    let t304 = p.m6 * t289;
-    let t305 = p.m6 * t290;
-    let t306 = p.m6 * t291;
-    let t307 = p.m6 * fma(t291, t291, fma(t290, t290, t289 * t289));
-    let t308 = fma(-t289, t304, t298) + t307;
-    let t309 = fma(-t290, t304, t299);
-    let t310 = fma(-t291, t304, t300);
-    let t311 = fma(-t290, t305, t301 + t307);
-    let t312 = fma(-t291, t305, t302);
-    let t313 = fma(-t291, t306, t303 + t307);
-    let t314 = fma(-t279, t290, fma(t278, t291, t280));
-    let t315 = fma(-t277, t291, fma(t279, t289, t281));
-    let t316 = fma(-t278, t289, fma(t277, t290, t282));
-    let t317 = t278 * t300;
-    let t318 = t279 * t299;
-    let t319 = t277 * t302;
-    let t320 = p.m6 * t314;
-    let t321 = p.m6 * t315;
-    let t322 = p.m6 * t316;
-    let t323 = p.m6 * fma(t291, t316, fma(t290, t315, t289 * t314));
-    let t324 = fma(-t70, t75, t71 * t74);
-    let t325 = fma(-t67, t74, t66 * t75);
-    let t326 = fma(-t66, t71, t67 * t70);
-    let t327 = fma(dq7, t66, t277);
-    let t328 = fma(dq7, t70, t278);
-    let t329 = fma(dq7, t74, t279);
-    let t330 = fma(dq7, t324, t280);
-    let t331 = fma(dq7, t325, t281);
-    let t332 = fma(dq7, t326, t282);
-    let t333 = fma(-t70, t329, t74 * t328);
-    let t334 = fma(-t74, t327, t66 * t329);
-    let t335 = fma(-t66, t328, t70 * t327);
-    let t336 = fma(-t70, t332, fma(t74, t331, fma(-t325, t329, t326 * t328)));
-    let t337 = fma(-t74, t330, fma(t66, t332, fma(-t326, t327, t324 * t329)));
-    let t338 = fma(-t66, t331, fma(t70, t330, fma(-t324, t328, t325 * t327)));
-    let t339 = fma(p.c7z, t66, fma(p.c7y, t65, fma(p.c7x, t64, t67)));
-    let t340 = fma(p.c7z, t70, fma(p.c7y, t69, fma(p.c7x, t68, t71)));
-    let t341 = fma(p.c7z, t74, fma(p.c7y, t73, fma(p.c7x, t72, t75)));
-    let t342 = fma(p.i7xz, t66, fma(p.i7xy, t65, p.i7xx * t64));
-    let t343 = fma(p.i7yz, t66, fma(p.i7yy, t65, p.i7xy * t64));
-    let t344 = fma(p.i7zz, t66, fma(p.i7yz, t65, p.i7xz * t64));
-    let t345 = fma(p.i7xz, t70, fma(p.i7xy, t69, p.i7xx * t68));
-    let t346 = fma(p.i7yz, t70, fma(p.i7yy, t69, p.i7xy * t68));
-    let t347 = fma(p.i7zz, t70, fma(p.i7yz, t69, p.i7xz * t68));
-    let t348 = fma(t66, t344, fma(t65, t343, t64 * t342));
-    let t349 = fma(t70, t344, fma(t69, t343, t68 * t342));
-    let t350 = fma(t74, t344, fma(t73, t343, t72 * t342));
-    let t351 = fma(t70, t347, fma(t69, t346, t68 * t345));
-    let t352 = fma(t74, t347, fma(t73, t346, t72 * t345));
-    let t353 = fma(
-        t74,
-        fma(p.i7zz, t74, fma(p.i7yz, t73, p.i7xz * t72)),
-        fma(
-            t73,
-            fma(p.i7yz, t74, fma(p.i7yy, t73, p.i7xy * t72)),
-            t72 * fma(p.i7xz, t74, fma(p.i7xy, t73, p.i7xx * t72)),
-        ),
-    );
-    let t354 = p.m7 * t339;
-    let t355 = p.m7 * t340;
-    let t356 = p.m7 * t341;
-    let t357 = p.m7 * fma(t341, t341, fma(t340, t340, t339 * t339));
-    let t358 = fma(-t339, t354, t348) + t357;
-    let t359 = fma(-t340, t354, t349);
-    let t360 = fma(-t341, t354, t350);
-    let t361 = fma(-t340, t355, t351 + t357);
-    let t362 = fma(-t341, t355, t352);
-    let t363 = fma(-t341, t356, t353 + t357);
-    let t364 = fma(-t329, t340, fma(t328, t341, t330));
-    let t365 = fma(-t327, t341, fma(t329, t339, t331));
-    let t366 = fma(-t328, t339, fma(t327, t340, t332));
-    let t367 = t328 * t350;
-    let t368 = t329 * t349;
-    let t369 = t327 * t352;
-    let t370 = p.m7 * t364;
-    let t371 = p.m7 * t365;
-    let t372 = p.m7 * t366;
-    let t373 = p.m7 * fma(t341, t366, fma(t340, t365, t339 * t364));
-    let t374 = fma(-2.0 * t339, t370, fma(2.0, t373, fma(-2.0, t368, 2.0 * t367)));
-    let t0_f = fma(-t329, t351, fma(t328, t352, fma(-t327, t350, t329 * t348)));
-    let t375 = fma(-t339, t371, fma(-t340, t370, t0_f));
-    let t1_f = fma(-t329, t352, fma(t328, t353, fma(-t328, t348, t327 * t349)));
-    let t376 = fma(-t339, t372, fma(-t341, t370, t1_f));
-    let t377 = fma(-2.0 * t340, t371, fma(2.0, t373, fma(-2.0, t369, 2.0 * t368)));
-    let t2_f = fma(-t327, t353, fma(t329, t350, fma(-t328, t349, t327 * t351)));
-    let t378 = fma(-t340, t372, fma(-t341, t371, t2_f));
-    let t379 = fma(-2.0 * t341, t372, fma(2.0, t373, fma(-2.0, t367, 2.0 * t369)));
-    let t3_f = fma(t332, t355, fma(t329, t360, fma(t328, t359, t327 * t358)));
-    let t380 = fma(-t331, t356, t3_f);
-    let t4_f = fma(t330, t356, fma(t329, t362, fma(t328, t361, t327 * t359)));
-    let t381 = fma(-t332, t354, t4_f);
-    let t5_f = fma(t331, t354, fma(t329, t363, fma(t328, t362, t327 * t360)));
-    let t382 = fma(-t330, t355, t5_f);
-    let t383 = fma(t328, t356, fma(-t329, t355, p.m7 * t330));
-    let t384 = fma(t329, t354, fma(-t327, t356, p.m7 * t331));
-    let t385 = fma(t327, t355, fma(-t328, t354, p.m7 * t332));
-    let t6_f = fma(t326, t355, fma(t74, t360, fma(t70, t359, t66 * t358)));
-    let t386 = fma(-t325, t356, t6_f);
-    let t7_f = fma(t324, t356, fma(t74, t362, fma(t70, t361, t66 * t359)));
-    let t387 = fma(-t326, t354, t7_f);
-    let t8_f = fma(t325, t354, fma(t74, t363, fma(t70, t362, t66 * t360)));
-    let t388 = fma(-t324, t355, t8_f);
-    let t389 = fma(t70, t356, fma(-t74, t355, p.m7 * t324));
-    let t390 = fma(t74, t354, fma(-t66, t356, p.m7 * t325));
-    let t391 = fma(t66, t355, fma(-t70, t354, p.m7 * t326));
-    let t392 = t66 * t374;
-    let t393 = t70 * t375;
-    let t394 = t74 * t376;
-    let t395 = t66 * t375;
-    let t396 = t70 * t377;
-    let t397 = t74 * t378;
-    let t398 = t66 * t376;
-    let t399 = t70 * t378;
-    let t400 = t74 * t379;
-    let t401 = t326 * t371;
-    let t402 = t325 * t372;
-    let t403 = t324 * t372;
-    let t404 = t326 * t370;
-    let t405 = t325 * t370;
-    let t406 = t324 * t371;
-    let t407 = t74 * t371;
-    let t408 = t70 * t372;
-    let t409 = t66 * t372;
-    let t410 = t74 * t370;
-    let t411 = t70 * t370;
-    let t412 = t66 * t371;
-    let t413 = t70 * t382;
-    let t414 = t74 * t381;
-    let t415 = t74 * t380;
-    let t416 = t66 * t382;
-    let t417 = t66 * t381;
-    let t418 = t70 * t380;
-    let t419 = t325 * t385;
-    let t420 = t326 * t384;
-    let t421 = t326 * t383;
-    let t422 = t324 * t385;
-    let t423 = t324 * t384;
-    let t424 = t325 * t383;
-    let t425 = t70 * t385;
-    let t426 = t74 * t384;
-    let t427 = t74 * t383;
-    let t428 = t66 * t385;
-    let t429 = t66 * t384;
-    let t430 = t70 * t383;
-    let t9_f = fma(t338, t355, fma(t335, t360, fma(t334, t359, t333 * t358)));
-    let t10_f = fma(0.5, t393, fma(0.5, t392, fma(-t337, t356, t9_f)));
-    let t11_f = fma(-0.5, t402, fma(0.5, t401, fma(0.5, t394, t10_f)));
-    let t12_f = fma(0.5, t419, fma(-0.5, t414, fma(0.5, t413, t11_f)));
-    let t431 = fma(-0.5, t420, t12_f);
-    let t13_f = fma(t336, t356, fma(t335, t362, fma(t334, t361, t333 * t359)));
-    let t14_f = fma(0.5, t396, fma(0.5, t395, fma(-t338, t354, t13_f)));
-    let t15_f = fma(-0.5, t404, fma(0.5, t403, fma(0.5, t397, t14_f)));
-    let t16_f = fma(0.5, t421, fma(-0.5, t416, fma(0.5, t415, t15_f)));
-    let t432 = fma(-0.5, t422, t16_f);
-    let t17_f = fma(t337, t354, fma(t335, t363, fma(t334, t362, t333 * t360)));
-    let t18_f = fma(0.5, t399, fma(0.5, t398, fma(-t336, t355, t17_f)));
-    let t19_f = fma(-0.5, t406, fma(0.5, t405, fma(0.5, t400, t18_f)));
-    let t20_f = fma(0.5, t423, fma(-0.5, t418, fma(0.5, t417, t19_f)));
-    let t433 = fma(-0.5, t424, t20_f);
-    let t21_f = fma(-0.5, t407, fma(t334, t356, fma(-t335, t355, p.m7 * t336)));
-    let t434 = fma(-0.5, t426, fma(0.5, t425, fma(0.5, t408, t21_f)));
-    let t22_f = fma(-0.5, t409, fma(t335, t354, fma(-t333, t356, p.m7 * t337)));
-    let t435 = fma(-0.5, t428, fma(0.5, t427, fma(0.5, t410, t22_f)));
-    let t23_f = fma(-0.5, t411, fma(t333, t355, fma(-t334, t354, p.m7 * t338)));
-    let t436 = fma(-0.5, t430, fma(0.5, t429, fma(0.5, t412, t23_f)));
-    let t24_f = fma(0.5, t401, fma(0.5, t394, fma(0.5, t393, 0.5 * t392)));
-    let t25_f = fma(0.5, t414, fma(-0.5, t413, fma(-0.5, t402, t24_f)));
-    let t437 = fma(0.5, t420, fma(-0.5, t419, t25_f));
-    let t26_f = fma(0.5, t403, fma(0.5, t397, fma(0.5, t396, 0.5 * t395)));
-    let t27_f = fma(0.5, t416, fma(-0.5, t415, fma(-0.5, t404, t26_f)));
-    let t438 = fma(0.5, t422, fma(-0.5, t421, t27_f));
-    let t28_f = fma(0.5, t405, fma(0.5, t400, fma(0.5, t399, 0.5 * t398)));
-    let t29_f = fma(0.5, t418, fma(-0.5, t417, fma(-0.5, t406, t28_f)));
-    let t439 = fma(0.5, t424, fma(-0.5, t423, t29_f));
-    let t440 = fma(0.5, t426, fma(-0.5, t425, fma(-0.5, t407, 0.5 * t408)));
-    let t441 = fma(0.5, t428, fma(-0.5, t427, fma(-0.5, t409, 0.5 * t410)));
-    let t442 = fma(0.5, t430, fma(-0.5, t429, fma(-0.5, t411, 0.5 * t412)));
-    let t443 = p.m6 + p.m7;
-    let t444 = t304 + t354;
-    let t445 = t305 + t355;
-    let t446 = t306 + t356;
-    let t447 = t308 + t358;
-    let t448 = t309 + t359;
-    let t449 = t310 + t360;
-    let t450 = t311 + t361;
-    let t451 = t312 + t362;
-    let t452 = t313 + t363;
-    let t453 = t320 + t370;
-    let t454 = t321 + t371;
-    let t455 = t322 + t372;
-    let t456 = fma(-2.0 * t289, t320, fma(2.0, t323, fma(-2.0, t318, 2.0 * t317)))
-        + t374;
-    let t30_f = fma(-t279, t301, fma(t278, t302, fma(-t277, t300, t279 * t298)));
-    let t457 = fma(-t289, t321, fma(-t290, t320, t30_f)) + t375;
-    let t31_f = fma(-t279, t302, fma(t278, t303, fma(-t278, t298, t277 * t299)));
-    let t458 = fma(-t289, t322, fma(-t291, t320, t31_f)) + t376;
-    let t459 = fma(-2.0 * t290, t321, fma(2.0, t323, fma(-2.0, t319, 2.0 * t318)))
-        + t377;
-    let t32_f = fma(-t277, t303, fma(t279, t300, fma(-t278, t299, t277 * t301)));
-    let t460 = fma(-t290, t322, fma(-t291, t321, t32_f)) + t378;
-    let t461 = fma(-2.0 * t291, t322, fma(2.0, t323, fma(-2.0, t317, 2.0 * t319)))
-        + t379;
-    let t33_f = fma(t282, t305, fma(t279, t310, fma(t278, t309, t277 * t308)));
-    let t462 = fma(-t281, t306, t33_f) + t380;
-    let t34_f = fma(t280, t306, fma(t279, t312, fma(t278, t311, t277 * t309)));
-    let t463 = fma(-t282, t304, t34_f) + t381;
-    let t35_f = fma(t281, t304, fma(t279, t313, fma(t278, t312, t277 * t310)));
-    let t464 = fma(-t280, t305, t35_f) + t382;
-    let t465 = fma(t278, t306, fma(-t279, t305, p.m6 * t280)) + t383;
-    let t466 = fma(t279, t304, fma(-t277, t306, p.m6 * t281)) + t384;
-    let t467 = fma(t277, t305, fma(-t278, t304, p.m6 * t282)) + t385;
-    let t36_f = fma(t276, t445, fma(t63, t449, fma(t60, t448, t57 * t447)));
-    let t468 = fma(-t275, t446, t36_f);
-    let t37_f = fma(t274, t446, fma(t63, t451, fma(t60, t450, t57 * t448)));
-    let t469 = fma(-t276, t444, t37_f);
-    let t38_f = fma(t275, t444, fma(t63, t452, fma(t60, t451, t57 * t449)));
-    let t470 = fma(-t274, t445, t38_f);
-    let t471 = fma(t60, t446, fma(-t63, t445, t274 * t443));
-    let t472 = fma(t63, t444, fma(-t57, t446, t275 * t443));
-    let t473 = fma(t57, t445, fma(-t60, t444, t276 * t443));
-    let t474 = t57 * t456;
-    let t475 = t60 * t457;
-    let t476 = t63 * t458;
-    let t477 = t57 * t457;
-    let t478 = t60 * t459;
-    let t479 = t63 * t460;
-    let t480 = t57 * t458;
-    let t481 = t60 * t460;
-    let t482 = t63 * t461;
-    let t483 = t276 * t454;
-    let t484 = t275 * t455;
-    let t485 = t274 * t455;
-    let t486 = t276 * t453;
-    let t487 = t275 * t453;
-    let t488 = t274 * t454;
-    let t489 = t63 * t454;
-    let t490 = t60 * t455;
-    let t491 = t57 * t455;
-    let t492 = t63 * t453;
-    let t493 = t60 * t453;
-    let t494 = t57 * t454;
-    let t495 = t60 * t464;
-    let t496 = t63 * t463;
-    let t497 = t63 * t462;
-    let t498 = t57 * t464;
-    let t499 = t57 * t463;
-    let t500 = t60 * t462;
-    let t501 = t275 * t467;
-    let t502 = t276 * t466;
-    let t503 = t276 * t465;
-    let t504 = t274 * t467;
-    let t505 = t274 * t466;
-    let t506 = t275 * t465;
-    let t507 = t60 * t467;
-    let t508 = t63 * t466;
-    let t509 = t63 * t465;
-    let t510 = t57 * t467;
-    let t511 = t57 * t466;
-    let t512 = t60 * t465;
-    let t39_f = fma(t288, t445, fma(t285, t449, fma(t284, t448, t283 * t447)));
-    let t40_f = fma(0.5, t475, fma(0.5, t474, fma(-t287, t446, t39_f)));
-    let t41_f = fma(-0.5, t484, fma(0.5, t483, fma(0.5, t476, t40_f)));
-    let t42_f = fma(0.5, t501, fma(-0.5, t496, fma(0.5, t495, t41_f)));
-    let t513 = fma(-0.5, t502, t42_f);
-    let t43_f = fma(t286, t446, fma(t285, t451, fma(t284, t450, t283 * t448)));
-    let t44_f = fma(0.5, t478, fma(0.5, t477, fma(-t288, t444, t43_f)));
-    let t45_f = fma(-0.5, t486, fma(0.5, t485, fma(0.5, t479, t44_f)));
-    let t46_f = fma(0.5, t503, fma(-0.5, t498, fma(0.5, t497, t45_f)));
-    let t514 = fma(-0.5, t504, t46_f);
-    let t47_f = fma(t287, t444, fma(t285, t452, fma(t284, t451, t283 * t449)));
-    let t48_f = fma(0.5, t481, fma(0.5, t480, fma(-t286, t445, t47_f)));
-    let t49_f = fma(-0.5, t488, fma(0.5, t487, fma(0.5, t482, t48_f)));
-    let t50_f = fma(0.5, t505, fma(-0.5, t500, fma(0.5, t499, t49_f)));
-    let t515 = fma(-0.5, t506, t50_f);
-    let t51_f = fma(-0.5, t489, fma(t284, t446, fma(-t285, t445, t286 * t443)));
-    let t516 = fma(-0.5, t508, fma(0.5, t507, fma(0.5, t490, t51_f)));
-    let t52_f = fma(-0.5, t491, fma(t285, t444, fma(-t283, t446, t287 * t443)));
-    let t517 = fma(-0.5, t510, fma(0.5, t509, fma(0.5, t492, t52_f)));
-    let t53_f = fma(-0.5, t493, fma(t283, t445, fma(-t284, t444, t288 * t443)));
-    let t518 = fma(-0.5, t512, fma(0.5, t511, fma(0.5, t494, t53_f)));
-    let t54_f = fma(0.5, t483, fma(0.5, t476, fma(0.5, t475, 0.5 * t474)));
-    let t55_f = fma(0.5, t496, fma(-0.5, t495, fma(-0.5, t484, t54_f)));
-    let t519 = fma(0.5, t502, fma(-0.5, t501, t55_f));
-    let t56_f = fma(0.5, t485, fma(0.5, t479, fma(0.5, t478, 0.5 * t477)));
-    let t57_f = fma(0.5, t498, fma(-0.5, t497, fma(-0.5, t486, t56_f)));
-    let t520 = fma(0.5, t504, fma(-0.5, t503, t57_f));
-    let t58_f = fma(0.5, t487, fma(0.5, t482, fma(0.5, t481, 0.5 * t480)));
-    let t59_f = fma(0.5, t500, fma(-0.5, t499, fma(-0.5, t488, t58_f)));
-    let t521 = fma(0.5, t506, fma(-0.5, t505, t59_f));
-    let t522 = fma(0.5, t508, fma(-0.5, t507, fma(-0.5, t489, 0.5 * t490)));
-    let t523 = fma(0.5, t510, fma(-0.5, t509, fma(-0.5, t491, 0.5 * t492)));
-    let t524 = fma(0.5, t512, fma(-0.5, t511, fma(-0.5, t493, 0.5 * t494)));
-    let t525 = p.m5 + t443;
-    let t526 = t254 + t444;
-    let t527 = t255 + t445;
-    let t528 = t256 + t446;
-    let t529 = t258 + t447;
-    let t530 = t259 + t448;
-    let t531 = t260 + t449;
-    let t532 = t261 + t450;
-    let t533 = t262 + t451;
-    let t534 = t263 + t452;
-    let t535 = t270 + t453;
-    let t536 = t271 + t454;
-    let t537 = t272 + t455;
-    let t538 = fma(-2.0 * t239, t270, fma(2.0, t273, fma(-2.0, t268, 2.0 * t267)))
-        + t456;
-    let t60_f = fma(-t229, t251, fma(t228, t252, fma(-t227, t250, t229 * t248)));
-    let t539 = fma(-t239, t271, fma(-t240, t270, t60_f)) + t457;
-    let t61_f = fma(-t229, t252, fma(t228, t253, fma(-t228, t248, t227 * t249)));
-    let t540 = fma(-t239, t272, fma(-t241, t270, t61_f)) + t458;
-    let t541 = fma(-2.0 * t240, t271, fma(2.0, t273, fma(-2.0, t269, 2.0 * t268)))
-        + t459;
-    let t62_f = fma(-t227, t253, fma(t229, t250, fma(-t228, t249, t227 * t251)));
-    let t542 = fma(-t240, t272, fma(-t241, t271, t62_f)) + t460;
-    let t543 = fma(-2.0 * t241, t272, fma(2.0, t273, fma(-2.0, t267, 2.0 * t269)))
-        + t461;
-    let t63_f = fma(t232, t255, fma(t229, t260, fma(t228, t259, t227 * t258)));
-    let t544 = fma(-t231, t256, t63_f) + t462;
-    let t64_f = fma(t230, t256, fma(t229, t262, fma(t228, t261, t227 * t259)));
-    let t545 = fma(-t232, t254, t64_f) + t463;
-    let t65_f = fma(t231, t254, fma(t229, t263, fma(t228, t262, t227 * t260)));
-    let t546 = fma(-t230, t255, t65_f) + t464;
-    let t547 = fma(t228, t256, fma(-t229, t255, p.m5 * t230)) + t465;
-    let t548 = fma(t229, t254, fma(-t227, t256, p.m5 * t231)) + t466;
-    let t549 = fma(t227, t255, fma(-t228, t254, p.m5 * t232)) + t467;
-    let t66_f = fma(t226, t527, fma(t43, t531, fma(t39, t530, t35 * t529)));
-    let t550 = fma(-t225, t528, t66_f);
-    let t67_f = fma(t224, t528, fma(t43, t533, fma(t39, t532, t35 * t530)));
-    let t551 = fma(-t226, t526, t67_f);
-    let t68_f = fma(t225, t526, fma(t43, t534, fma(t39, t533, t35 * t531)));
-    let t552 = fma(-t224, t527, t68_f);
-    let t553 = fma(t39, t528, fma(-t43, t527, t224 * t525));
-    let t554 = fma(t43, t526, fma(-t35, t528, t225 * t525));
-    let t555 = fma(t35, t527, fma(-t39, t526, t226 * t525));
-    let t556 = t35 * t538;
-    let t557 = t39 * t539;
-    let t558 = t43 * t540;
-    let t559 = t35 * t539;
-    let t560 = t39 * t541;
-    let t561 = t43 * t542;
-    let t562 = t35 * t540;
-    let t563 = t39 * t542;
-    let t564 = t43 * t543;
-    let t565 = t226 * t536;
-    let t566 = t225 * t537;
-    let t567 = t224 * t537;
-    let t568 = t226 * t535;
-    let t569 = t225 * t535;
-    let t570 = t224 * t536;
-    let t571 = t43 * t536;
-    let t572 = t39 * t537;
-    let t573 = t35 * t537;
-    let t574 = t43 * t535;
-    let t575 = t39 * t535;
-    let t576 = t35 * t536;
-    let t577 = t39 * t546;
-    let t578 = t43 * t545;
-    let t579 = t43 * t544;
-    let t580 = t35 * t546;
-    let t581 = t35 * t545;
-    let t582 = t39 * t544;
-    let t583 = t225 * t549;
-    let t584 = t226 * t548;
-    let t585 = t226 * t547;
-    let t586 = t224 * t549;
-    let t587 = t224 * t548;
-    let t588 = t225 * t547;
-    let t589 = t39 * t549;
-    let t590 = t43 * t548;
-    let t591 = t43 * t547;
-    let t592 = t35 * t549;
-    let t593 = t35 * t548;
-    let t594 = t39 * t547;
-    let t69_f = fma(t238, t527, fma(t235, t531, fma(t234, t530, t233 * t529)));
-    let t70_f = fma(0.5, t557, fma(0.5, t556, fma(-t237, t528, t69_f)));
-    let t71_f = fma(-0.5, t566, fma(0.5, t565, fma(0.5, t558, t70_f)));
-    let t72_f = fma(0.5, t583, fma(-0.5, t578, fma(0.5, t577, t71_f)));
-    let t595 = fma(-0.5, t584, t72_f);
-    let t73_f = fma(t236, t528, fma(t235, t533, fma(t234, t532, t233 * t530)));
-    let t74_f = fma(0.5, t560, fma(0.5, t559, fma(-t238, t526, t73_f)));
-    let t75_f = fma(-0.5, t568, fma(0.5, t567, fma(0.5, t561, t74_f)));
-    let t76_f = fma(0.5, t585, fma(-0.5, t580, fma(0.5, t579, t75_f)));
-    let t596 = fma(-0.5, t586, t76_f);
-    let t77_f = fma(t237, t526, fma(t235, t534, fma(t234, t533, t233 * t531)));
-    let t78_f = fma(0.5, t563, fma(0.5, t562, fma(-t236, t527, t77_f)));
-    let t79_f = fma(-0.5, t570, fma(0.5, t569, fma(0.5, t564, t78_f)));
-    let t80_f = fma(0.5, t587, fma(-0.5, t582, fma(0.5, t581, t79_f)));
-    let t597 = fma(-0.5, t588, t80_f);
-    let t81_f = fma(-0.5, t571, fma(t234, t528, fma(-t235, t527, t236 * t525)));
-    let t598 = fma(-0.5, t590, fma(0.5, t589, fma(0.5, t572, t81_f)));
-    let t82_f = fma(-0.5, t573, fma(t235, t526, fma(-t233, t528, t237 * t525)));
-    let t599 = fma(-0.5, t592, fma(0.5, t591, fma(0.5, t574, t82_f)));
-    let t83_f = fma(-0.5, t575, fma(t233, t527, fma(-t234, t526, t238 * t525)));
-    let t600 = fma(-0.5, t594, fma(0.5, t593, fma(0.5, t576, t83_f)));
-    let t84_f = fma(0.5, t565, fma(0.5, t558, fma(0.5, t557, 0.5 * t556)));
-    let t85_f = fma(0.5, t578, fma(-0.5, t577, fma(-0.5, t566, t84_f)));
-    let t601 = fma(0.5, t584, fma(-0.5, t583, t85_f));
-    let t86_f = fma(0.5, t567, fma(0.5, t561, fma(0.5, t560, 0.5 * t559)));
-    let t87_f = fma(0.5, t580, fma(-0.5, t579, fma(-0.5, t568, t86_f)));
-    let t602 = fma(0.5, t586, fma(-0.5, t585, t87_f));
-    let t88_f = fma(0.5, t569, fma(0.5, t564, fma(0.5, t563, 0.5 * t562)));
-    let t89_f = fma(0.5, t582, fma(-0.5, t581, fma(-0.5, t570, t88_f)));
-    let t603 = fma(0.5, t588, fma(-0.5, t587, t89_f));
-    let t604 = fma(0.5, t590, fma(-0.5, t589, fma(-0.5, t571, 0.5 * t572)));
-    let t605 = fma(0.5, t592, fma(-0.5, t591, fma(-0.5, t573, 0.5 * t574)));
-    let t606 = fma(0.5, t594, fma(-0.5, t593, fma(-0.5, t575, 0.5 * t576)));
-    let t607 = p.m4 + t525;
-    let t608 = t204 + t526;
-    let t609 = t205 + t527;
-    let t610 = t206 + t528;
-    let t611 = t208 + t529;
-    let t612 = t209 + t530;
-    let t613 = t210 + t531;
-    let t614 = t211 + t532;
-    let t615 = t212 + t533;
-    let t616 = t213 + t534;
-    let t617 = t220 + t535;
-    let t618 = t221 + t536;
-    let t619 = t222 + t537;
-    let t620 = fma(-2.0 * t189, t220, fma(2.0, t223, fma(-2.0, t218, 2.0 * t217)))
-        + t538;
-    let t90_f = fma(-t179, t201, fma(t178, t202, fma(-t177, t200, t179 * t198)));
-    let t621 = fma(-t189, t221, fma(-t190, t220, t90_f)) + t539;
-    let t91_f = fma(-t179, t202, fma(t178, t203, fma(-t178, t198, t177 * t199)));
-    let t622 = fma(-t189, t222, fma(-t191, t220, t91_f)) + t540;
-    let t623 = fma(-2.0 * t190, t221, fma(2.0, t223, fma(-2.0, t219, 2.0 * t218)))
-        + t541;
-    let t92_f = fma(-t177, t203, fma(t179, t200, fma(-t178, t199, t177 * t201)));
-    let t624 = fma(-t190, t222, fma(-t191, t221, t92_f)) + t542;
-    let t625 = fma(-2.0 * t191, t222, fma(2.0, t223, fma(-2.0, t217, 2.0 * t219)))
-        + t543;
-    let t93_f = fma(t182, t205, fma(t179, t210, fma(t178, t209, t177 * t208)));
-    let t626 = fma(-t181, t206, t93_f) + t544;
-    let t94_f = fma(t180, t206, fma(t179, t212, fma(t178, t211, t177 * t209)));
-    let t627 = fma(-t182, t204, t94_f) + t545;
-    let t95_f = fma(t181, t204, fma(t179, t213, fma(t178, t212, t177 * t210)));
-    let t628 = fma(-t180, t205, t95_f) + t546;
-    let t629 = fma(t178, t206, fma(-t179, t205, p.m4 * t180)) + t547;
-    let t630 = fma(t179, t204, fma(-t177, t206, p.m4 * t181)) + t548;
-    let t631 = fma(t177, t205, fma(-t178, t204, p.m4 * t182)) + t549;
-    let t96_f = fma(t176, t609, fma(t44, t613, fma(t40, t612, t36 * t611)));
-    let t632 = fma(-t175, t610, t96_f);
-    let t97_f = fma(t174, t610, fma(t44, t615, fma(t40, t614, t36 * t612)));
-    let t633 = fma(-t176, t608, t97_f);
-    let t98_f = fma(t175, t608, fma(t44, t616, fma(t40, t615, t36 * t613)));
-    let t634 = fma(-t174, t609, t98_f);
-    let t635 = fma(t40, t610, fma(-t44, t609, t174 * t607));
-    let t636 = fma(t44, t608, fma(-t36, t610, t175 * t607));
-    let t637 = fma(t36, t609, fma(-t40, t608, t176 * t607));
-    let t638 = t36 * t620;
-    let t639 = t40 * t621;
-    let t640 = t44 * t622;
-    let t641 = t36 * t621;
-    let t642 = t40 * t623;
-    let t643 = t44 * t624;
-    let t644 = t36 * t622;
-    let t645 = t40 * t624;
-    let t646 = t44 * t625;
-    let t647 = t176 * t618;
-    let t648 = t175 * t619;
-    let t649 = t174 * t619;
-    let t650 = t176 * t617;
-    let t651 = t175 * t617;
-    let t652 = t174 * t618;
-    let t653 = t44 * t618;
-    let t654 = t40 * t619;
-    let t655 = t36 * t619;
-    let t656 = t44 * t617;
-    let t657 = t40 * t617;
-    let t658 = t36 * t618;
-    let t659 = t40 * t628;
-    let t660 = t44 * t627;
-    let t661 = t44 * t626;
-    let t662 = t36 * t628;
-    let t663 = t36 * t627;
-    let t664 = t40 * t626;
-    let t665 = t175 * t631;
-    let t666 = t176 * t630;
-    let t667 = t176 * t629;
-    let t668 = t174 * t631;
-    let t669 = t174 * t630;
-    let t670 = t175 * t629;
-    let t671 = t40 * t631;
-    let t672 = t44 * t630;
-    let t673 = t44 * t629;
-    let t674 = t36 * t631;
-    let t675 = t36 * t630;
-    let t676 = t40 * t629;
-    let t99_f = fma(t188, t609, fma(t185, t613, fma(t184, t612, t183 * t611)));
-    let t100_f = fma(0.5, t639, fma(0.5, t638, fma(-t187, t610, t99_f)));
-    let t101_f = fma(-0.5, t648, fma(0.5, t647, fma(0.5, t640, t100_f)));
-    let t102_f = fma(0.5, t665, fma(-0.5, t660, fma(0.5, t659, t101_f)));
-    let t677 = fma(-0.5, t666, t102_f);
-    let t103_f = fma(t186, t610, fma(t185, t615, fma(t184, t614, t183 * t612)));
-    let t104_f = fma(0.5, t642, fma(0.5, t641, fma(-t188, t608, t103_f)));
-    let t105_f = fma(-0.5, t650, fma(0.5, t649, fma(0.5, t643, t104_f)));
-    let t106_f = fma(0.5, t667, fma(-0.5, t662, fma(0.5, t661, t105_f)));
-    let t678 = fma(-0.5, t668, t106_f);
-    let t107_f = fma(t187, t608, fma(t185, t616, fma(t184, t615, t183 * t613)));
-    let t108_f = fma(0.5, t645, fma(0.5, t644, fma(-t186, t609, t107_f)));
-    let t109_f = fma(-0.5, t652, fma(0.5, t651, fma(0.5, t646, t108_f)));
-    let t110_f = fma(0.5, t669, fma(-0.5, t664, fma(0.5, t663, t109_f)));
-    let t679 = fma(-0.5, t670, t110_f);
-    let t111_f = fma(-0.5, t653, fma(t184, t610, fma(-t185, t609, t186 * t607)));
-    let t680 = fma(-0.5, t672, fma(0.5, t671, fma(0.5, t654, t111_f)));
-    let t112_f = fma(-0.5, t655, fma(t185, t608, fma(-t183, t610, t187 * t607)));
-    let t681 = fma(-0.5, t674, fma(0.5, t673, fma(0.5, t656, t112_f)));
-    let t113_f = fma(0.5, t647, fma(0.5, t640, fma(0.5, t639, 0.5 * t638)));
-    let t114_f = fma(0.5, t660, fma(-0.5, t659, fma(-0.5, t648, t113_f)));
-    let t682 = fma(0.5, t666, fma(-0.5, t665, t114_f));
-    let t115_f = fma(0.5, t649, fma(0.5, t643, fma(0.5, t642, 0.5 * t641)));
-    let t116_f = fma(0.5, t662, fma(-0.5, t661, fma(-0.5, t650, t115_f)));
-    let t683 = fma(0.5, t668, fma(-0.5, t667, t116_f));
-    let t117_f = fma(0.5, t651, fma(0.5, t646, fma(0.5, t645, 0.5 * t644)));
-    let t118_f = fma(0.5, t664, fma(-0.5, t663, fma(-0.5, t652, t117_f)));
-    let t684 = fma(0.5, t670, fma(-0.5, t669, t118_f));
-    let t685 = fma(0.5, t672, fma(-0.5, t671, fma(-0.5, t653, 0.5 * t654)));
-    let t686 = fma(0.5, t674, fma(-0.5, t673, fma(-0.5, t655, 0.5 * t656)));
-    let t687 = fma(0.5, t676, fma(-0.5, t675, fma(-0.5, t657, 0.5 * t658)));
-    let t688 = p.m3 + t607;
-    let t689 = t154 + t608;
-    let t690 = t155 + t609;
-    let t691 = t156 + t610;
-    let t692 = t158 + t611;
-    let t693 = t159 + t612;
-    let t694 = t160 + t613;
-    let t695 = t161 + t614;
-    let t696 = t162 + t615;
-    let t697 = t163 + t616;
-    let t698 = t170 + t617;
-    let t699 = t171 + t618;
-    let t700 = t172 + t619;
-    let t701 = fma(-2.0 * t139, t170, fma(2.0, t173, fma(-2.0, t168, 2.0 * t167)))
-        + t620;
-    let t119_f = fma(-t129, t151, fma(t128, t152, fma(-t127, t150, t129 * t148)));
-    let t702 = fma(-t139, t171, fma(-t140, t170, t119_f)) + t621;
-    let t120_f = fma(-t129, t152, fma(t128, t153, fma(-t128, t148, t127 * t149)));
-    let t703 = fma(-t139, t172, fma(-t141, t170, t120_f)) + t622;
-    let t704 = fma(-2.0 * t140, t171, fma(2.0, t173, fma(-2.0, t169, 2.0 * t168)))
-        + t623;
-    let t121_f = fma(-t127, t153, fma(t129, t150, fma(-t128, t149, t127 * t151)));
-    let t705 = fma(-t140, t172, fma(-t141, t171, t121_f)) + t624;
-    let t706 = fma(-2.0 * t141, t172, fma(2.0, t173, fma(-2.0, t167, 2.0 * t169)))
-        + t625;
-    let t122_f = fma(t132, t155, fma(t129, t160, fma(t128, t159, t127 * t158)));
-    let t707 = fma(-t131, t156, t122_f) + t626;
-    let t123_f = fma(t130, t156, fma(t129, t162, fma(t128, t161, t127 * t159)));
-    let t708 = fma(-t132, t154, t123_f) + t627;
-    let t124_f = fma(t131, t154, fma(t129, t163, fma(t128, t162, t127 * t160)));
-    let t709 = fma(-t130, t155, t124_f) + t628;
-    let t710 = fma(t128, t156, fma(-t129, t155, p.m3 * t130)) + t629;
-    let t711 = fma(t129, t154, fma(-t127, t156, p.m3 * t131)) + t630;
-    let t712 = fma(t127, t155, fma(-t128, t154, p.m3 * t132)) + t631;
-    let t125_f = fma(t126, t690, fma(t32, t694, fma(t28, t693, t24 * t692)));
-    let t713 = fma(-t125, t691, t125_f);
-    let t126_f = fma(t124, t691, fma(t32, t696, fma(t28, t695, t24 * t693)));
-    let t714 = fma(-t126, t689, t126_f);
-    let t127_f = fma(t125, t689, fma(t32, t697, fma(t28, t696, t24 * t694)));
-    let t715 = fma(-t124, t690, t127_f);
-    let t716 = fma(t28, t691, fma(-t32, t690, t124 * t688));
-    let t717 = fma(t32, t689, fma(-t24, t691, t125 * t688));
-    let t718 = fma(t24, t690, fma(-t28, t689, t126 * t688));
-    let t719 = t24 * t701;
-    let t720 = t28 * t702;
-    let t721 = t32 * t703;
-    let t722 = t24 * t702;
-    let t723 = t28 * t704;
-    let t724 = t32 * t705;
-    let t725 = t24 * t703;
-    let t726 = t28 * t705;
-    let t727 = t32 * t706;
-    let t728 = t126 * t699;
-    let t729 = t125 * t700;
-    let t730 = t124 * t700;
-    let t731 = t126 * t698;
-    let t732 = t125 * t698;
-    let t733 = t124 * t699;
-    let t734 = t32 * t699;
-    let t735 = t28 * t700;
-    let t736 = t24 * t700;
-    let t737 = t32 * t698;
-    let t738 = t28 * t709;
-    let t739 = t32 * t708;
-    let t740 = t32 * t707;
-    let t741 = t24 * t709;
-    let t742 = t24 * t708;
-    let t743 = t28 * t707;
-    let t744 = t125 * t712;
-    let t745 = t126 * t711;
-    let t746 = t126 * t710;
-    let t747 = t124 * t712;
-    let t748 = t124 * t711;
-    let t749 = t125 * t710;
-    let t750 = t28 * t712;
-    let t751 = t32 * t711;
-    let t752 = t32 * t710;
-    let t753 = t24 * t712;
-    let t128_f = fma(0.5, t728, fma(0.5, t721, fma(0.5, t720, 0.5 * t719)));
-    let t129_f = fma(0.5, t739, fma(-0.5, t738, fma(-0.5, t729, t128_f)));
-    let t754 = fma(0.5, t745, fma(-0.5, t744, t129_f));
-    let t130_f = fma(0.5, t730, fma(0.5, t724, fma(0.5, t723, 0.5 * t722)));
-    let t131_f = fma(0.5, t741, fma(-0.5, t740, fma(-0.5, t731, t130_f)));
-    let t755 = fma(0.5, t747, fma(-0.5, t746, t131_f));
-    let t132_f = fma(0.5, t732, fma(0.5, t727, fma(0.5, t726, 0.5 * t725)));
-    let t133_f = fma(0.5, t743, fma(-0.5, t742, fma(-0.5, t733, t132_f)));
-    let t756 = fma(0.5, t749, fma(-0.5, t748, t133_f));
-    let t757 = fma(0.5, t751, fma(-0.5, t750, fma(-0.5, t734, 0.5 * t735)));
-    let t758 = fma(0.5, t753, fma(-0.5, t752, fma(-0.5, t736, 0.5 * t737)));
-    let t759 = p.m2 + t688;
-    let t760 = t104 + t689;
-    let t761 = t105 + t690;
-    let t762 = t106 + t691;
-    let t763 = t109 + t693;
-    let t764 = t110 + t694;
-    let t765 = t112 + t696;
-    let t766 = t122 + t700;
-    let t134_f = fma(-dq1, t101, fma(t81, t102, fma(-t80, t100, dq1 * t98)));
-    let t767 = fma(-t90, t121, fma(-t91, t120, t134_f)) + t702;
-    let t135_f = fma(t83, t104, fma(dq1, t113, fma(t81, t112, t80 * t110)));
-    let t768 = fma(-t82, t105, t135_f) + t709;
-    let t769 = fma(-t81, t104, t80 * t105) + t712;
-    let t136_f = fma(-dq1, t102, fma(t81, t103, fma(-t81, t98, t80 * t99)));
-    let t770 = t14 * (fma(-t90, t122, fma(-t92, t120, t136_f)) + t703);
-    let t137_f = fma(-t80, t103, fma(dq1, t100, fma(-t81, t99, t80 * t101)));
-    let t771 = t13 * (fma(-t91, t122, fma(-t92, t121, t137_f)) + t705);
-    let t772 = t79 * (t120 + t698);
-    let t773 = t78 * (t121 + t699);
-    let t774 = t14 * (fma(t82, t106, fma(dq1, t112, fma(t81, t111, t80 * t109))) + t708);
-    let t775 = t13
-        * (fma(-t83, t106, fma(dq1, t110, fma(t81, t109, t80 * t108))) + t707);
-    let t776 = t78 * (fma(dq1, t104, fma(-t80, t106, p.m2 * t83)) + t711);
-    let t777 = t79 * (fma(t81, t106, fma(-dq1, t105, p.m2 * t82)) + t710);
-    let t138_f = fma(t88, t760, fma(t86, t113 + t697, fma(t85, t765, t84 * t764)));
-    let t139_f = fma(0.5, t771, fma(0.5, t770, fma(-t87, t761, t138_f)));
-    let t140_f = fma(0.5, t774, fma(-0.5, t773, fma(0.5, t772, t139_f)));
-    let t141_f = fma(t137, t689, fma(t135, t697, fma(t134, t696, t133 * t694)));
-    let t142_f = fma(0.5, t726, fma(0.5, t725, fma(-t136, t690, t141_f)));
-    let t143_f = fma(-0.5, t733, fma(0.5, t732, fma(0.5, t727, t142_f)));
-    let t144_f = fma(0.5, t748, fma(-0.5, t743, fma(0.5, t742, t143_f)));
-    let t145_f = fma(
-        t679,
+    let t302 = p.m7 * t287;
+    let t303 = p.m7 * t288;
+    let t304 = p.m7 * t289;
+    let t305 = p.m7 * fma(t289, t289, fma(t288, t288, t287 * t287));
+    let t306 = fma(-t287, t302, t296) + t305;
+    let t307 = fma(-t288, t302, t297);
+    let t308 = fma(-t289, t302, t298);
+    let t309 = fma(-t288, t303, t299 + t305);
+    let t310 = fma(-t289, t303, t300);
+    let t311 = fma(-t289, t304, t301 + t305);
+    let t312 = fma(-t277, t288, fma(t276, t289, t278));
+    let t313 = fma(-t275, t289, fma(t277, t287, t279));
+    let t314 = fma(-t276, t287, fma(t275, t288, t280));
+    let t315 = t276 * t298;
+    let t316 = t277 * t297;
+    let t317 = t275 * t300;
+    let t318 = p.m7 * t312;
+    let t319 = p.m7 * t313;
+    let t320 = p.m7 * t314;
+    let t321 = p.m7 * fma(t289, t314, fma(t288, t313, t287 * t312));
+    let t322 = fma(-2.0 * t287, t318, fma(2.0, t321, fma(-2.0, t316, 2.0 * t315)));
+    let t0_f = fma(-t277, t299, fma(t276, t300, fma(-t275, t298, t277 * t296)));
+    let t323 = fma(-t287, t319, fma(-t288, t318, t0_f));
+    let t1_f = fma(-t277, t300, fma(t276, t301, fma(-t276, t296, t275 * t297)));
+    let t324 = fma(-t287, t320, fma(-t289, t318, t1_f));
+    let t325 = fma(-2.0 * t288, t319, fma(2.0, t321, fma(-2.0, t317, 2.0 * t316)));
+    let t2_f = fma(-t275, t301, fma(t277, t298, fma(-t276, t297, t275 * t299)));
+    let t326 = fma(-t288, t320, fma(-t289, t319, t2_f));
+    let t327 = fma(-2.0 * t289, t320, fma(2.0, t321, fma(-2.0, t315, 2.0 * t317)));
+    let t3_f = fma(t280, t303, fma(t277, t308, fma(t276, t307, t275 * t306)));
+    let t328 = fma(-t279, t304, t3_f);
+    let t4_f = fma(t278, t304, fma(t277, t310, fma(t276, t309, t275 * t307)));
+    let t329 = fma(-t280, t302, t4_f);
+    let t5_f = fma(t279, t302, fma(t277, t311, fma(t276, t310, t275 * t308)));
+    let t330 = fma(-t278, t303, t5_f);
+    let t331 = fma(t276, t304, fma(-t277, t303, p.m7 * t278));
+    let t332 = fma(t277, t302, fma(-t275, t304, p.m7 * t279));
+    let t333 = fma(t275, t303, fma(-t276, t302, p.m7 * t280));
+    let t6_f = fma(t274, t303, fma(t64, t308, fma(t60, t307, t56 * t306)));
+    let t334 = fma(-t273, t304, t6_f);
+    let t7_f = fma(t272, t304, fma(t64, t310, fma(t60, t309, t56 * t307)));
+    let t335 = fma(-t274, t302, t7_f);
+    let t8_f = fma(t273, t302, fma(t64, t311, fma(t60, t310, t56 * t308)));
+    let t336 = fma(-t272, t303, t8_f);
+    let t337 = fma(t60, t304, fma(-t64, t303, p.m7 * t272));
+    let t338 = fma(t64, t302, fma(-t56, t304, p.m7 * t273));
+    let t339 = fma(t56, t303, fma(-t60, t302, p.m7 * t274));
+    let t340 = t56 * t322;
+    let t341 = t60 * t323;
+    let t342 = t64 * t324;
+    let t343 = t56 * t323;
+    let t344 = t60 * t325;
+    let t345 = t64 * t326;
+    let t346 = t56 * t324;
+    let t347 = t60 * t326;
+    let t348 = t64 * t327;
+    let t349 = t274 * t319;
+    let t350 = t273 * t320;
+    let t351 = t272 * t320;
+    let t352 = t274 * t318;
+    let t353 = t273 * t318;
+    let t354 = t272 * t319;
+    let t355 = t64 * t319;
+    let t356 = t60 * t320;
+    let t357 = t56 * t320;
+    let t358 = t64 * t318;
+    let t359 = t60 * t318;
+    let t360 = t56 * t319;
+    let t361 = t60 * t330;
+    let t362 = t64 * t329;
+    let t363 = t64 * t328;
+    let t364 = t56 * t330;
+    let t365 = t56 * t329;
+    let t366 = t60 * t328;
+    let t367 = t273 * t333;
+    let t368 = t274 * t332;
+    let t369 = t274 * t331;
+    let t370 = t272 * t333;
+    let t371 = t272 * t332;
+    let t372 = t273 * t331;
+    let t373 = t60 * t333;
+    let t374 = t64 * t332;
+    let t375 = t64 * t331;
+    let t376 = t56 * t333;
+    let t377 = t56 * t332;
+    let t378 = t60 * t331;
+    let t9_f = fma(t286, t303, fma(t283, t308, fma(t282, t307, t281 * t306)));
+    let t10_f = fma(0.5, t341, fma(0.5, t340, fma(-t285, t304, t9_f)));
+    let t11_f = fma(-0.5, t350, fma(0.5, t349, fma(0.5, t342, t10_f)));
+    let t12_f = fma(0.5, t367, fma(-0.5, t362, fma(0.5, t361, t11_f)));
+    let t379 = fma(-0.5, t368, t12_f);
+    let t13_f = fma(t284, t304, fma(t283, t310, fma(t282, t309, t281 * t307)));
+    let t14_f = fma(0.5, t344, fma(0.5, t343, fma(-t286, t302, t13_f)));
+    let t15_f = fma(-0.5, t352, fma(0.5, t351, fma(0.5, t345, t14_f)));
+    let t16_f = fma(0.5, t369, fma(-0.5, t364, fma(0.5, t363, t15_f)));
+    let t380 = fma(-0.5, t370, t16_f);
+    let t17_f = fma(t285, t302, fma(t283, t311, fma(t282, t310, t281 * t308)));
+    let t18_f = fma(0.5, t347, fma(0.5, t346, fma(-t284, t303, t17_f)));
+    let t19_f = fma(-0.5, t354, fma(0.5, t353, fma(0.5, t348, t18_f)));
+    let t20_f = fma(0.5, t371, fma(-0.5, t366, fma(0.5, t365, t19_f)));
+    let t381 = fma(-0.5, t372, t20_f);
+    let t21_f = fma(-0.5, t355, fma(t282, t304, fma(-t283, t303, p.m7 * t284)));
+    let t382 = fma(-0.5, t374, fma(0.5, t373, fma(0.5, t356, t21_f)));
+    let t22_f = fma(-0.5, t357, fma(t283, t302, fma(-t281, t304, p.m7 * t285)));
+    let t383 = fma(-0.5, t376, fma(0.5, t375, fma(0.5, t358, t22_f)));
+    let t23_f = fma(-0.5, t359, fma(t281, t303, fma(-t282, t302, p.m7 * t286)));
+    let t384 = fma(-0.5, t378, fma(0.5, t377, fma(0.5, t360, t23_f)));
+    let t24_f = fma(0.5, t349, fma(0.5, t342, fma(0.5, t341, 0.5 * t340)));
+    let t25_f = fma(0.5, t362, fma(-0.5, t361, fma(-0.5, t350, t24_f)));
+    let t385 = fma(0.5, t368, fma(-0.5, t367, t25_f));
+    let t26_f = fma(0.5, t351, fma(0.5, t345, fma(0.5, t344, 0.5 * t343)));
+    let t27_f = fma(0.5, t364, fma(-0.5, t363, fma(-0.5, t352, t26_f)));
+    let t386 = fma(0.5, t370, fma(-0.5, t369, t27_f));
+    let t28_f = fma(0.5, t353, fma(0.5, t348, fma(0.5, t347, 0.5 * t346)));
+    let t29_f = fma(0.5, t366, fma(-0.5, t365, fma(-0.5, t354, t28_f)));
+    let t387 = fma(0.5, t372, fma(-0.5, t371, t29_f));
+    let t388 = fma(0.5, t374, fma(-0.5, t373, fma(-0.5, t355, 0.5 * t356)));
+    let t389 = fma(0.5, t376, fma(-0.5, t375, fma(-0.5, t357, 0.5 * t358)));
+    let t390 = fma(0.5, t378, fma(-0.5, t377, fma(-0.5, t359, 0.5 * t360)));
+    let t391 = p.m6 + p.m7;
+    let t392 = t252 + t302;
+    let t393 = t253 + t303;
+    let t394 = t254 + t304;
+    let t395 = t256 + t306;
+    let t396 = t257 + t307;
+    let t397 = t258 + t308;
+    let t398 = t259 + t309;
+    let t399 = t260 + t310;
+    let t400 = t261 + t311;
+    let t401 = t268 + t318;
+    let t402 = t269 + t319;
+    let t403 = t270 + t320;
+    let t404 = fma(-2.0 * t237, t268, fma(2.0, t271, fma(-2.0, t266, 2.0 * t265)))
+        + t322;
+    let t30_f = fma(-t227, t249, fma(t226, t250, fma(-t225, t248, t227 * t246)));
+    let t405 = fma(-t237, t269, fma(-t238, t268, t30_f)) + t323;
+    let t31_f = fma(-t227, t250, fma(t226, t251, fma(-t226, t246, t225 * t247)));
+    let t406 = fma(-t237, t270, fma(-t239, t268, t31_f)) + t324;
+    let t407 = fma(-2.0 * t238, t269, fma(2.0, t271, fma(-2.0, t267, 2.0 * t266)))
+        + t325;
+    let t32_f = fma(-t225, t251, fma(t227, t248, fma(-t226, t247, t225 * t249)));
+    let t408 = fma(-t238, t270, fma(-t239, t269, t32_f)) + t326;
+    let t409 = fma(-2.0 * t239, t270, fma(2.0, t271, fma(-2.0, t265, 2.0 * t267)))
+        + t327;
+    let t33_f = fma(t230, t253, fma(t227, t258, fma(t226, t257, t225 * t256)));
+    let t410 = fma(-t229, t254, t33_f) + t328;
+    let t34_f = fma(t228, t254, fma(t227, t260, fma(t226, t259, t225 * t257)));
+    let t411 = fma(-t230, t252, t34_f) + t329;
+    let t35_f = fma(t229, t252, fma(t227, t261, fma(t226, t260, t225 * t258)));
+    let t412 = fma(-t228, t253, t35_f) + t330;
+    let t413 = fma(t226, t254, fma(-t227, t253, p.m6 * t228)) + t331;
+    let t414 = fma(t227, t252, fma(-t225, t254, p.m6 * t229)) + t332;
+    let t415 = fma(t225, t253, fma(-t226, t252, p.m6 * t230)) + t333;
+    let t36_f = fma(t224, t393, fma(t53, t397, fma(t50, t396, t47 * t395)));
+    let t416 = fma(-t223, t394, t36_f);
+    let t37_f = fma(t222, t394, fma(t53, t399, fma(t50, t398, t47 * t396)));
+    let t417 = fma(-t224, t392, t37_f);
+    let t38_f = fma(t223, t392, fma(t53, t400, fma(t50, t399, t47 * t397)));
+    let t418 = fma(-t222, t393, t38_f);
+    let t419 = fma(t50, t394, fma(-t53, t393, t222 * t391));
+    let t420 = fma(t53, t392, fma(-t47, t394, t223 * t391));
+    let t421 = fma(t47, t393, fma(-t50, t392, t224 * t391));
+    let t422 = t47 * t404;
+    let t423 = t50 * t405;
+    let t424 = t53 * t406;
+    let t425 = t47 * t405;
+    let t426 = t50 * t407;
+    let t427 = t53 * t408;
+    let t428 = t47 * t406;
+    let t429 = t50 * t408;
+    let t430 = t53 * t409;
+    let t431 = t224 * t402;
+    let t432 = t223 * t403;
+    let t433 = t222 * t403;
+    let t434 = t224 * t401;
+    let t435 = t223 * t401;
+    let t436 = t222 * t402;
+    let t437 = t53 * t402;
+    let t438 = t50 * t403;
+    let t439 = t47 * t403;
+    let t440 = t53 * t401;
+    let t441 = t50 * t401;
+    let t442 = t47 * t402;
+    let t443 = t50 * t412;
+    let t444 = t53 * t411;
+    let t445 = t53 * t410;
+    let t446 = t47 * t412;
+    let t447 = t47 * t411;
+    let t448 = t50 * t410;
+    let t449 = t223 * t415;
+    let t450 = t224 * t414;
+    let t451 = t224 * t413;
+    let t452 = t222 * t415;
+    let t453 = t222 * t414;
+    let t454 = t223 * t413;
+    let t455 = t50 * t415;
+    let t456 = t53 * t414;
+    let t457 = t53 * t413;
+    let t458 = t47 * t415;
+    let t459 = t47 * t414;
+    let t460 = t50 * t413;
+    let t39_f = fma(t236, t393, fma(t233, t397, fma(t232, t396, t231 * t395)));
+    let t40_f = fma(0.5, t423, fma(0.5, t422, fma(-t235, t394, t39_f)));
+    let t41_f = fma(-0.5, t432, fma(0.5, t431, fma(0.5, t424, t40_f)));
+    let t42_f = fma(0.5, t449, fma(-0.5, t444, fma(0.5, t443, t41_f)));
+    let t461 = fma(-0.5, t450, t42_f);
+    let t43_f = fma(t234, t394, fma(t233, t399, fma(t232, t398, t231 * t396)));
+    let t44_f = fma(0.5, t426, fma(0.5, t425, fma(-t236, t392, t43_f)));
+    let t45_f = fma(-0.5, t434, fma(0.5, t433, fma(0.5, t427, t44_f)));
+    let t46_f = fma(0.5, t451, fma(-0.5, t446, fma(0.5, t445, t45_f)));
+    let t462 = fma(-0.5, t452, t46_f);
+    let t47_f = fma(t235, t392, fma(t233, t400, fma(t232, t399, t231 * t397)));
+    let t48_f = fma(0.5, t429, fma(0.5, t428, fma(-t234, t393, t47_f)));
+    let t49_f = fma(-0.5, t436, fma(0.5, t435, fma(0.5, t430, t48_f)));
+    let t50_f = fma(0.5, t453, fma(-0.5, t448, fma(0.5, t447, t49_f)));
+    let t463 = fma(-0.5, t454, t50_f);
+    let t51_f = fma(-0.5, t437, fma(t232, t394, fma(-t233, t393, t234 * t391)));
+    let t464 = fma(-0.5, t456, fma(0.5, t455, fma(0.5, t438, t51_f)));
+    let t52_f = fma(-0.5, t439, fma(t233, t392, fma(-t231, t394, t235 * t391)));
+    let t465 = fma(-0.5, t458, fma(0.5, t457, fma(0.5, t440, t52_f)));
+    let t53_f = fma(-0.5, t441, fma(t231, t393, fma(-t232, t392, t236 * t391)));
+    let t466 = fma(-0.5, t460, fma(0.5, t459, fma(0.5, t442, t53_f)));
+    let t54_f = fma(0.5, t431, fma(0.5, t424, fma(0.5, t423, 0.5 * t422)));
+    let t55_f = fma(0.5, t444, fma(-0.5, t443, fma(-0.5, t432, t54_f)));
+    let t467 = fma(0.5, t450, fma(-0.5, t449, t55_f));
+    let t56_f = fma(0.5, t433, fma(0.5, t427, fma(0.5, t426, 0.5 * t425)));
+    let t57_f = fma(0.5, t446, fma(-0.5, t445, fma(-0.5, t434, t56_f)));
+    let t468 = fma(0.5, t452, fma(-0.5, t451, t57_f));
+    let t58_f = fma(0.5, t435, fma(0.5, t430, fma(0.5, t429, 0.5 * t428)));
+    let t59_f = fma(0.5, t448, fma(-0.5, t447, fma(-0.5, t436, t58_f)));
+    let t469 = fma(0.5, t454, fma(-0.5, t453, t59_f));
+    let t470 = fma(0.5, t456, fma(-0.5, t455, fma(-0.5, t437, 0.5 * t438)));
+    let t471 = fma(0.5, t458, fma(-0.5, t457, fma(-0.5, t439, 0.5 * t440)));
+    let t472 = fma(0.5, t460, fma(-0.5, t459, fma(-0.5, t441, 0.5 * t442)));
+    let t473 = p.m5 + t391;
+    let t474 = t202 + t392;
+    let t475 = t203 + t393;
+    let t476 = t204 + t394;
+    let t477 = t206 + t395;
+    let t478 = t207 + t396;
+    let t479 = t208 + t397;
+    let t480 = t209 + t398;
+    let t481 = t210 + t399;
+    let t482 = t211 + t400;
+    let t483 = t218 + t401;
+    let t484 = t219 + t402;
+    let t485 = t220 + t403;
+    let t486 = fma(-2.0 * t187, t218, fma(2.0, t221, fma(-2.0, t216, 2.0 * t215)))
+        + t404;
+    let t60_f = fma(-t177, t199, fma(t176, t200, fma(-t175, t198, t177 * t196)));
+    let t487 = fma(-t187, t219, fma(-t188, t218, t60_f)) + t405;
+    let t61_f = fma(-t177, t200, fma(t176, t201, fma(-t176, t196, t175 * t197)));
+    let t488 = fma(-t187, t220, fma(-t189, t218, t61_f)) + t406;
+    let t489 = fma(-2.0 * t188, t219, fma(2.0, t221, fma(-2.0, t217, 2.0 * t216)))
+        + t407;
+    let t62_f = fma(-t175, t201, fma(t177, t198, fma(-t176, t197, t175 * t199)));
+    let t490 = fma(-t188, t220, fma(-t189, t219, t62_f)) + t408;
+    let t491 = fma(-2.0 * t189, t220, fma(2.0, t221, fma(-2.0, t215, 2.0 * t217)))
+        + t409;
+    let t63_f = fma(t180, t203, fma(t177, t208, fma(t176, t207, t175 * t206)));
+    let t492 = fma(-t179, t204, t63_f) + t410;
+    let t64_f = fma(t178, t204, fma(t177, t210, fma(t176, t209, t175 * t207)));
+    let t493 = fma(-t180, t202, t64_f) + t411;
+    let t65_f = fma(t179, t202, fma(t177, t211, fma(t176, t210, t175 * t208)));
+    let t494 = fma(-t178, t203, t65_f) + t412;
+    let t495 = fma(t176, t204, fma(-t177, t203, p.m5 * t178)) + t413;
+    let t496 = fma(t177, t202, fma(-t175, t204, p.m5 * t179)) + t414;
+    let t497 = fma(t175, t203, fma(-t176, t202, p.m5 * t180)) + t415;
+    let t66_f = fma(t174, t475, fma(t33, t479, fma(t29, t478, t25 * t477)));
+    let t498 = fma(-t173, t476, t66_f);
+    let t67_f = fma(t172, t476, fma(t33, t481, fma(t29, t480, t25 * t478)));
+    let t499 = fma(-t174, t474, t67_f);
+    let t68_f = fma(t173, t474, fma(t33, t482, fma(t29, t481, t25 * t479)));
+    let t500 = fma(-t172, t475, t68_f);
+    let t501 = fma(t29, t476, fma(-t33, t475, t172 * t473));
+    let t502 = fma(t33, t474, fma(-t25, t476, t173 * t473));
+    let t503 = fma(t25, t475, fma(-t29, t474, t174 * t473));
+    let t504 = t25 * t486;
+    let t505 = t29 * t487;
+    let t506 = t33 * t488;
+    let t507 = t25 * t487;
+    let t508 = t29 * t489;
+    let t509 = t33 * t490;
+    let t510 = t25 * t488;
+    let t511 = t29 * t490;
+    let t512 = t33 * t491;
+    let t513 = t174 * t484;
+    let t514 = t173 * t485;
+    let t515 = t172 * t485;
+    let t516 = t174 * t483;
+    let t517 = t173 * t483;
+    let t518 = t172 * t484;
+    let t519 = t33 * t484;
+    let t520 = t29 * t485;
+    let t521 = t25 * t485;
+    let t522 = t33 * t483;
+    let t523 = t29 * t483;
+    let t524 = t25 * t484;
+    let t525 = t29 * t494;
+    let t526 = t33 * t493;
+    let t527 = t33 * t492;
+    let t528 = t25 * t494;
+    let t529 = t25 * t493;
+    let t530 = t29 * t492;
+    let t531 = t173 * t497;
+    let t532 = t174 * t496;
+    let t533 = t174 * t495;
+    let t534 = t172 * t497;
+    let t535 = t172 * t496;
+    let t536 = t173 * t495;
+    let t537 = t29 * t497;
+    let t538 = t33 * t496;
+    let t539 = t33 * t495;
+    let t540 = t25 * t497;
+    let t541 = t25 * t496;
+    let t542 = t29 * t495;
+    let t69_f = fma(t186, t475, fma(t183, t479, fma(t182, t478, t181 * t477)));
+    let t70_f = fma(0.5, t505, fma(0.5, t504, fma(-t185, t476, t69_f)));
+    let t71_f = fma(-0.5, t514, fma(0.5, t513, fma(0.5, t506, t70_f)));
+    let t72_f = fma(0.5, t531, fma(-0.5, t526, fma(0.5, t525, t71_f)));
+    let t543 = fma(-0.5, t532, t72_f);
+    let t73_f = fma(t184, t476, fma(t183, t481, fma(t182, t480, t181 * t478)));
+    let t74_f = fma(0.5, t508, fma(0.5, t507, fma(-t186, t474, t73_f)));
+    let t75_f = fma(-0.5, t516, fma(0.5, t515, fma(0.5, t509, t74_f)));
+    let t76_f = fma(0.5, t533, fma(-0.5, t528, fma(0.5, t527, t75_f)));
+    let t544 = fma(-0.5, t534, t76_f);
+    let t77_f = fma(t185, t474, fma(t183, t482, fma(t182, t481, t181 * t479)));
+    let t78_f = fma(0.5, t511, fma(0.5, t510, fma(-t184, t475, t77_f)));
+    let t79_f = fma(-0.5, t518, fma(0.5, t517, fma(0.5, t512, t78_f)));
+    let t80_f = fma(0.5, t535, fma(-0.5, t530, fma(0.5, t529, t79_f)));
+    let t545 = fma(-0.5, t536, t80_f);
+    let t81_f = fma(-0.5, t521, fma(t183, t474, fma(-t181, t476, t185 * t473)));
+    let t546 = fma(-0.5, t540, fma(0.5, t539, fma(0.5, t522, t81_f)));
+    let t82_f = fma(0.5, t513, fma(0.5, t506, fma(0.5, t505, 0.5 * t504)));
+    let t83_f = fma(0.5, t526, fma(-0.5, t525, fma(-0.5, t514, t82_f)));
+    let t547 = fma(0.5, t532, fma(-0.5, t531, t83_f));
+    let t84_f = fma(0.5, t515, fma(0.5, t509, fma(0.5, t508, 0.5 * t507)));
+    let t85_f = fma(0.5, t528, fma(-0.5, t527, fma(-0.5, t516, t84_f)));
+    let t548 = fma(0.5, t534, fma(-0.5, t533, t85_f));
+    let t86_f = fma(0.5, t517, fma(0.5, t512, fma(0.5, t511, 0.5 * t510)));
+    let t87_f = fma(0.5, t530, fma(-0.5, t529, fma(-0.5, t518, t86_f)));
+    let t549 = fma(0.5, t536, fma(-0.5, t535, t87_f));
+    let t550 = fma(0.5, t538, fma(-0.5, t537, fma(-0.5, t519, 0.5 * t520)));
+    let t551 = fma(0.5, t540, fma(-0.5, t539, fma(-0.5, t521, 0.5 * t522)));
+    let t552 = fma(0.5, t542, fma(-0.5, t541, fma(-0.5, t523, 0.5 * t524)));
+    let t553 = p.m4 + t473;
+    let t554 = t152 + t474;
+    let t555 = t153 + t475;
+    let t556 = t154 + t476;
+    let t557 = t156 + t477;
+    let t558 = t157 + t478;
+    let t559 = t158 + t479;
+    let t560 = t159 + t480;
+    let t561 = t160 + t481;
+    let t562 = t161 + t482;
+    let t563 = t168 + t483;
+    let t564 = t169 + t484;
+    let t565 = t170 + t485;
+    let t566 = fma(-2.0 * t137, t168, fma(2.0, t171, fma(-2.0, t166, 2.0 * t165)))
+        + t486;
+    let t88_f = fma(-t127, t149, fma(t126, t150, fma(-t125, t148, t127 * t146)));
+    let t567 = fma(-t137, t169, fma(-t138, t168, t88_f)) + t487;
+    let t89_f = fma(-t127, t150, fma(t126, t151, fma(-t126, t146, t125 * t147)));
+    let t568 = fma(-t137, t170, fma(-t139, t168, t89_f)) + t488;
+    let t569 = fma(-2.0 * t138, t169, fma(2.0, t171, fma(-2.0, t167, 2.0 * t166)))
+        + t489;
+    let t90_f = fma(-t125, t151, fma(t127, t148, fma(-t126, t147, t125 * t149)));
+    let t570 = fma(-t138, t170, fma(-t139, t169, t90_f)) + t490;
+    let t571 = fma(-2.0 * t139, t170, fma(2.0, t171, fma(-2.0, t165, 2.0 * t167)))
+        + t491;
+    let t91_f = fma(t130, t153, fma(t127, t158, fma(t126, t157, t125 * t156)));
+    let t572 = fma(-t129, t154, t91_f) + t492;
+    let t92_f = fma(t128, t154, fma(t127, t160, fma(t126, t159, t125 * t157)));
+    let t573 = fma(-t130, t152, t92_f) + t493;
+    let t93_f = fma(t129, t152, fma(t127, t161, fma(t126, t160, t125 * t158)));
+    let t574 = fma(-t128, t153, t93_f) + t494;
+    let t575 = fma(t126, t154, fma(-t127, t153, p.m4 * t128)) + t495;
+    let t576 = fma(t127, t152, fma(-t125, t154, p.m4 * t129)) + t496;
+    let t577 = fma(t125, t153, fma(-t126, t152, p.m4 * t130)) + t497;
+    let t94_f = fma(t124, t555, fma(t34, t559, fma(t30, t558, t26 * t557)));
+    let t578 = fma(-t123, t556, t94_f);
+    let t95_f = fma(t122, t556, fma(t34, t561, fma(t30, t560, t26 * t558)));
+    let t579 = fma(-t124, t554, t95_f);
+    let t96_f = fma(t123, t554, fma(t34, t562, fma(t30, t561, t26 * t559)));
+    let t580 = fma(-t122, t555, t96_f);
+    let t581 = fma(t30, t556, fma(-t34, t555, t122 * t553));
+    let t582 = fma(t26, t555, fma(-t30, t554, t124 * t553));
+    let t583 = t26 * t566;
+    let t584 = t30 * t567;
+    let t585 = t34 * t568;
+    let t586 = t26 * t567;
+    let t587 = t30 * t569;
+    let t588 = t34 * t570;
+    let t589 = t26 * t568;
+    let t590 = t30 * t570;
+    let t591 = t34 * t571;
+    let t592 = t124 * t564;
+    let t593 = t123 * t565;
+    let t594 = t122 * t565;
+    let t595 = t124 * t563;
+    let t596 = t123 * t563;
+    let t597 = t122 * t564;
+    let t598 = t26 * t565;
+    let t599 = t34 * t563;
+    let t600 = t30 * t574;
+    let t601 = t34 * t573;
+    let t602 = t34 * t572;
+    let t603 = t26 * t574;
+    let t604 = t26 * t573;
+    let t605 = t30 * t572;
+    let t606 = t123 * t577;
+    let t607 = t124 * t576;
+    let t608 = t124 * t575;
+    let t609 = t122 * t577;
+    let t610 = t122 * t576;
+    let t611 = t123 * t575;
+    let t612 = t34 * t575;
+    let t613 = t26 * t577;
+    let t97_f = fma(t135, t554, fma(t133, t562, fma(t132, t561, t131 * t559)));
+    let t98_f = fma(0.5, t590, fma(0.5, t589, fma(-t134, t555, t97_f)));
+    let t99_f = fma(-0.5, t597, fma(0.5, t596, fma(0.5, t591, t98_f)));
+    let t100_f = fma(0.5, t610, fma(-0.5, t605, fma(0.5, t604, t99_f)));
+    let t614 = fma(-0.5, t611, t100_f);
+    let t101_f = fma(0.5, t592, fma(0.5, t585, fma(0.5, t584, 0.5 * t583)));
+    let t102_f = fma(0.5, t601, fma(-0.5, t600, fma(-0.5, t593, t101_f)));
+    let t615 = fma(0.5, t607, fma(-0.5, t606, t102_f));
+    let t103_f = fma(0.5, t594, fma(0.5, t588, fma(0.5, t587, 0.5 * t586)));
+    let t104_f = fma(0.5, t603, fma(-0.5, t602, fma(-0.5, t595, t103_f)));
+    let t616 = fma(0.5, t609, fma(-0.5, t608, t104_f));
+    let t105_f = fma(0.5, t596, fma(0.5, t591, fma(0.5, t590, 0.5 * t589)));
+    let t106_f = fma(0.5, t605, fma(-0.5, t604, fma(-0.5, t597, t105_f)));
+    let t617 = fma(0.5, t611, fma(-0.5, t610, t106_f));
+    let t618 = fma(0.5, t613, fma(-0.5, t612, fma(-0.5, t598, 0.5 * t599)));
+    let t619 = t102 + t554;
+    let t620 = t103 + t555;
+    let t621 = t104 + t556;
+    let t622 = t107 + t558;
+    let t623 = t108 + t559;
+    let t624 = t110 + t561;
+    let t625 = t111 + t562;
+    let t626 = t118 + t563;
+    let t627 = t120 + t565;
+    let t107_f = fma(-t81, t100, fma(dq2, t101, fma(-dq2, t96, t80 * t97)));
+    let t628 = fma(-t88, t120, fma(-t90, t118, t107_f)) + t568;
+    let t108_f = fma(-t80, t101, fma(t81, t98, fma(-dq2, t97, t80 * t99)));
+    let t629 = fma(-t89, t120, fma(-t90, t119, t108_f)) + t570;
+    let t630 = fma(-2.0 * t90, t120, fma(2.0, t121, fma(-2.0, t115, 2.0 * t117))) + t571;
+    let t631 = fma(-t82, t104, fma(t81, t108, fma(dq2, t107, t80 * t106))) + t572;
+    let t632 = fma(t81, t110, fma(dq2, t109, t80 * t107)) + t573;
+    let t633 = fma(-t81, t103, dq2 * t104) + t575;
+    let t634 = fma(-dq2, t102, t80 * t103) + t577;
+    let t635 = fma(-t79, t621, fma(t22, t623, t16 * (t106 + t557)));
+    let t109_f = fma(-t81, t99, fma(dq2, t100, fma(-t80, t98, t81 * t96)));
+    let t636 = t16 * (fma(-t88, t119, fma(-t89, t118, t109_f)) + t567);
+    let t637 = t22 * t629;
+    let t638 = t16 * t628;
+    let t639 = t22 * t630;
+    let t640 = t79 * t626;
+    let t641 = t22 * t631;
+    let t642 = t16 * (fma(t82, t102, fma(t81, t111, fma(dq2, t110, t80 * t108))) + t574);
+    let t643 = t16 * t632;
+    let t644 = t79 * t633;
+    let t110_f = fma(-0.5, t643, fma(0.5, t640, fma(0.5, t639, 0.5 * t638)));
+    let t645 = fma(0.5, t644, t110_f);
+    let t646 = fma(-p.c2z, t77, fma(-t68, t76, fma(-dq2, t69, dq1 * t70))) + t629;
+    let t647 = fma(dq1, t73, dq2 * t72) + t631;
+    let t111_f = fma(-t86, t620, fma(t85, t625, fma(t84, t624, t83 * t623)));
+    let t112_f = fma(0.5, t640, fma(0.5, t639, fma(0.5, t638, t111_f)));
+    let t113_f = fma(
+        t614,
         v[3],
         fma(
-            fma(-0.5, t749, t144_f),
+            fma(-0.5, t644, fma(0.5, t643, t112_f)),
             v[2],
             fma(
-                fma(-0.5, t777, fma(0.5, t776, fma(-0.5, t775, t140_f))),
+                fma(t66, t73 + t623, fma(-0.5, t647, 0.5 * t646)),
                 v[1],
                 (0.5
                     * fma(
                         2.0 * p.m1,
-                        fma(t77, dq1 * t76, t76 * (-dq1 * t77)),
-                        fma(
-                            -2.0 * t92,
-                            t122,
-                            fma(2.0, t123, fma(-2.0, t117, 2.0 * t119)),
-                        ) + t706,
+                        fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
+                        fma(-2.0 * t68, t77, fma(-2.0 * dq2, t70, 2.0 * t78)) + t630,
                     )) * v[0],
             ),
         ),
     );
-    let t146_f = fma(-0.5, t773, fma(0.5, t772, fma(0.5, t771, 0.5 * t770)));
-    let t147_f = fma(-0.5, t776, fma(0.5, t775, fma(-0.5, t774, t146_f)));
-    let t148_f = fma(
-        -0.5 * t13,
-        t768,
+    let t114_f = fma(t86, t621, fma(t85, t624, fma(t84, t109 + t560, t83 * t622)));
+    let t115_f = fma(0.5, t637, fma(0.5, t636, fma(-t87, t619, t114_f)));
+    let t116_f = fma(t134, t556, fma(t133, t561, fma(t132, t560, t131 * t558)));
+    let t117_f = fma(0.5, t587, fma(0.5, t586, fma(-t136, t554, t116_f)));
+    let t118_f = fma(-0.5, t595, fma(0.5, t594, fma(0.5, t588, t117_f)));
+    let t119_f = fma(0.5, t608, fma(-0.5, t603, fma(0.5, t602, t118_f)));
+    let t120_f = fma(
+        fma(-0.5, t609, t119_f),
+        v[3],
+        fma(
+            fma(-0.5, t642, fma(0.5, t641, t115_f)),
+            v[2],
+            fma(
+                fma(
+                    0.5,
+                    fma(-2.0 * p.c2z, t76, fma(2.0, t78, 2.0 * dq1 * t69))
+                        + (fma(
+                            -2.0 * t89,
+                            t119,
+                            fma(2.0, t121, fma(-2.0, t117, 2.0 * t116)),
+                        ) + t569),
+                    t66 * (t72 + t622),
+                ),
+                v[1],
+                fma(0.5, t647, 0.5 * t646) * v[0],
+            ),
+        ),
+    );
+    let t121_f = fma(
+        0.5 * t22,
+        t632,
         fma(
             -0.5 * t79,
-            t766,
+            t627,
             fma(
-                0.5 * t13,
-                t767,
-                0.5 * t14
-                    * (fma(-2.0 * t90, t120, fma(2.0, t123, fma(-2.0, t118, 2.0 * t117)))
-                        + t701),
+                0.5 * t22,
+                t628,
+                0.5 * t16
+                    * (fma(-2.0 * t88, t118, fma(2.0, t121, fma(-2.0, t116, 2.0 * t115)))
+                        + t566),
             ),
         ),
     );
-    let t149_f = fma(
-        0.5 * t14,
-        t768,
+    let t122_f = fma(
+        t86,
+        -t22 * t620,
         fma(
-            0.5 * t78,
-            t766,
-            fma(
-                0.5 * t13,
-                fma(-2.0 * t91, t121, fma(2.0, t123, fma(-2.0, t119, 2.0 * t118)))
-                    + t704,
-                0.5 * t14 * t767,
-            ),
+            t85,
+            fma(t79, t619, fma(t22, t625, t16 * t623)),
+            fma(t84, fma(t22, t624, t16 * t622), t83 * t635),
         ),
     );
-    let t150_f = fma(
-        t87,
-        fma(t13, t762, t78 * t759),
-        fma(
-            t86,
-            fma(-t78, t761, fma(t79, t760, fma(t13, t765, t14 * t764))),
-            fma(
-                t85,
-                fma(t78, t762, fma(t13, t111 + t695, t14 * t763)),
-                t84 * fma(-t79, t762, fma(t13, t763, t14 * (t108 + t692))),
-            ),
-        ),
+    let t123_f = fma(
+        t22,
+        t645,
+        fma(t16, fma(-0.5 * t79, t634, t121_f), fma(t87, t16 * t620, t122_f)),
     );
-    let t151_f = fma(
-        t14,
-        fma(-0.5 * t79, t769, t148_f),
+    let t124_f = fma(t136, t555, fma(t133, t559, fma(t132, t558, t131 * t557)));
+    let t125_f = fma(0.5, t584, fma(0.5, t583, fma(-t135, t556, t124_f)));
+    let t126_f = fma(-0.5, t593, fma(0.5, t592, fma(0.5, t585, t125_f)));
+    let t127_f = fma(0.5, t606, fma(-0.5, t601, fma(0.5, t600, t126_f)));
+    let t128_f = fma(-0.5, t598, fma(t133, t554, fma(-t131, t556, t135 * t553)));
+    let t129_f = fma(
         fma(
-            t89,
-            fma(-t13, t760, t14 * t761),
-            fma(t88, fma(-t14, t762, t79 * t759), t150_f),
+            t79,
+            fma(-0.5, t613, fma(0.5, t612, fma(0.5, t599, t128_f))),
+            fma(t22, t614, t16 * fma(-0.5, t607, t127_f)),
         ),
-    );
-    let t152_f = fma(t138, t690, fma(t135, t694, fma(t134, t693, t133 * t692)));
-    let t153_f = fma(0.5, t720, fma(0.5, t719, fma(-t137, t691, t152_f)));
-    let t154_f = fma(-0.5, t729, fma(0.5, t728, fma(0.5, t721, t153_f)));
-    let t155_f = fma(0.5, t744, fma(-0.5, t739, fma(0.5, t738, t154_f)));
-    let t156_f = fma(t136, t691, fma(t135, t696, fma(t134, t695, t133 * t693)));
-    let t157_f = fma(0.5, t723, fma(0.5, t722, fma(-t138, t689, t156_f)));
-    let t158_f = fma(-0.5, t731, fma(0.5, t730, fma(0.5, t724, t157_f)));
-    let t159_f = fma(0.5, t746, fma(-0.5, t741, fma(0.5, t740, t158_f)));
-    let t160_f = fma(-0.5, t734, fma(t134, t691, fma(-t135, t690, t136 * t688)));
-    let t161_f = fma(-0.5, t736, fma(t135, t689, fma(-t133, t691, t137 * t688)));
-    let t162_f = fma(
-        fma(t79, t681, fma(t78, t680, fma(t13, t678, t14 * t677))),
         v[3],
         fma(
             fma(
                 t79,
-                fma(-0.5, t753, fma(0.5, t752, fma(0.5, t737, t161_f))),
                 fma(
-                    t78,
-                    fma(-0.5, t751, fma(0.5, t750, fma(0.5, t735, t160_f))),
-                    fma(t13, fma(-0.5, t747, t159_f), t14 * fma(-0.5, t745, t155_f)),
+                    0.5 * t16,
+                    t634,
+                    fma(-0.5 * t22, t633, fma(-0.5 * t16, t627, 0.5 * t22 * t626)),
                 ),
+                t123_f,
             ),
             v[2],
             fma(
                 fma(
-                    t79,
-                    fma(-0.5 * t14, t766, 0.5 * t14 * t769),
-                    fma(
-                        t78,
-                        fma(-0.5 * t13, t769, 0.5 * t13 * t766),
-                        fma(t13, fma(0.5 * t78, t769, t149_f), t151_f),
-                    ),
+                    t66,
+                    t635,
+                    fma(0.5, t642, fma(-0.5, t641, fma(0.5, t637, 0.5 * t636))),
                 ),
                 v[1],
-                fma(0.5, t777, t147_f) * v[0],
+                t645 * v[0],
             ),
         ),
     );
-    let t163_f = fma(t87, t716, fma(t86, t715, fma(t85, t714, t84 * t713)));
-    let t164_f = fma(t14, t754, fma(t89, t718, fma(t88, t717, t163_f)));
-    let t165_f = fma(t136, t716, fma(t135, t715, fma(t134, t714, t133 * t713)));
-    let t166_f = fma(t24, t754, fma(t138, t718, fma(t137, t717, t165_f)));
-    let t167_f = fma(t124, t757, fma(t32, t756, fma(t28, t755, t166_f)));
-    let t168_f = fma(-0.5, t657, fma(t183, t609, fma(-t184, t608, t188 * t607)));
-    let t169_f = fma(t124, t680, fma(t32, t679, fma(t28, t678, t24 * t677)));
-    let t170_f = fma(t124, t598, fma(t32, t597, fma(t28, t596, t24 * t595)));
-    let t171_f = fma(t124, t516, fma(t32, t515, fma(t28, t514, t24 * t513)));
-    let t172_f = fma(t124, t434, fma(t32, t433, fma(t28, t432, t24 * t431)));
-    let t173_f = fma(
-        fma(
-            t126,
-            fma(-0.5, t676, fma(0.5, t675, fma(0.5, t658, t168_f))),
-            fma(t125, t681, t169_f),
-        ),
-        v[3],
-        fma(
-            fma(
-                t126,
-                fma(
-                    0.5 * t28,
-                    t710,
-                    fma(-0.5 * t24, t711, fma(-0.5 * t28, t698, 0.5 * t24 * t699)),
-                ),
-                fma(t125, t758, t167_f),
-            ),
-            v[2],
-            fma(
-                fma(t79, t758, fma(t78, t757, fma(t13, t755, t164_f))),
-                v[1],
-                t756 * v[0],
-            ),
-        ),
+    let t130_f = fma(t86, t581, fma(t85, t580, fma(t84, t579, t83 * t578)));
+    let t131_f = fma(t22, t617, fma(t16, t615, fma(t87, t582, t130_f)));
+    let t132_f = fma(t134, t581, fma(t133, t580, fma(t132, t579, t131 * t578)));
+    let t133_f = fma(
+        t26,
+        t615,
+        fma(t136, t582, fma(t135, fma(t34, t554, fma(-t26, t556, t123 * t553)), t132_f)),
     );
-    let t174_f = fma(t87, t635, fma(t86, t634, fma(t85, t633, t84 * t632)));
-    let t175_f = fma(t14, t682, fma(t89, t637, fma(t88, t636, t174_f)));
-    let t176_f = fma(t136, t635, fma(t135, t634, fma(t134, t633, t133 * t632)));
-    let t177_f = fma(t24, t682, fma(t138, t637, fma(t137, t636, t176_f)));
-    let t178_f = fma(t124, t685, fma(t32, t684, fma(t28, t683, t177_f)));
-    let t179_f = fma(t186, t635, fma(t185, t634, fma(t184, t633, t183 * t632)));
-    let t180_f = fma(t36, t682, fma(t188, t637, fma(t187, t636, t179_f)));
-    let t181_f = fma(t174, t685, fma(t44, t684, fma(t40, t683, t180_f)));
-    let t182_f = fma(t174, t598, fma(t44, t597, fma(t40, t596, t36 * t595)));
-    let t183_f = fma(t174, t516, fma(t44, t515, fma(t40, t514, t36 * t513)));
-    let t184_f = fma(t174, t434, fma(t44, t433, fma(t40, t432, t36 * t431)));
-    let t185_f = fma(
-        fma(t176, t687, fma(t175, t686, t181_f)),
-        v[3],
+    let t134_f = fma(
+        t122,
         fma(
-            fma(t126, t687, fma(t125, t686, t178_f)),
-            v[2],
-            fma(
-                fma(t79, t686, fma(t78, t685, fma(t13, t683, t175_f))),
-                v[1],
-                t684 * v[0],
-            ),
+            0.5 * t34,
+            t576,
+            fma(-0.5 * t30, t577, fma(-0.5 * t34, t564, 0.5 * t30 * t565)),
         ),
+        fma(t34, t617, fma(t30, t616, t133_f)),
     );
-    let t186_f = fma(t87, t553, fma(t86, t552, fma(t85, t551, t84 * t550)));
-    let t187_f = fma(t14, t601, fma(t89, t555, fma(t88, t554, t186_f)));
-    let t188_f = fma(t136, t553, fma(t135, t552, fma(t134, t551, t133 * t550)));
-    let t189_f = fma(t24, t601, fma(t138, t555, fma(t137, t554, t188_f)));
-    let t190_f = fma(t124, t604, fma(t32, t603, fma(t28, t602, t189_f)));
-    let t191_f = fma(t186, t553, fma(t185, t552, fma(t184, t551, t183 * t550)));
-    let t192_f = fma(t36, t601, fma(t188, t555, fma(t187, t554, t191_f)));
-    let t193_f = fma(t174, t604, fma(t44, t603, fma(t40, t602, t192_f)));
-    let t194_f = fma(t236, t553, fma(t235, t552, fma(t234, t551, t233 * t550)));
-    let t195_f = fma(t35, t601, fma(t238, t555, fma(t237, t554, t194_f)));
-    let t196_f = fma(t224, t604, fma(t43, t603, fma(t39, t602, t195_f)));
-    let t197_f = fma(t224, t516, fma(t43, t515, fma(t39, t514, t35 * t513)));
-    let t198_f = fma(t224, t434, fma(t43, t433, fma(t39, t432, t35 * t431)));
-    let t199_f = fma(
-        fma(t176, t606, fma(t175, t605, t193_f)),
-        v[3],
-        fma(
-            fma(t126, t606, fma(t125, t605, t190_f)),
-            v[2],
-            fma(
-                fma(t79, t605, fma(t78, t604, fma(t13, t602, t187_f))),
-                v[1],
-                t603 * v[0],
-            ),
-        ),
+    let t135_f = fma(-0.5, t519, fma(t182, t476, fma(-t183, t475, t184 * t473)));
+    let t136_f = fma(-0.5, t523, fma(t181, t475, fma(-t182, t474, t186 * t473)));
+    let t137_f = fma(
+        t122,
+        fma(-0.5, t538, fma(0.5, t537, fma(0.5, t520, t135_f))),
+        fma(t34, t545, fma(t30, t544, t26 * t543)),
     );
-    let t200_f = fma(t87, t471, fma(t86, t470, fma(t85, t469, t84 * t468)));
-    let t201_f = fma(t14, t519, fma(t89, t473, fma(t88, t472, t200_f)));
-    let t202_f = fma(t136, t471, fma(t135, t470, fma(t134, t469, t133 * t468)));
-    let t203_f = fma(t24, t519, fma(t138, t473, fma(t137, t472, t202_f)));
-    let t204_f = fma(t124, t522, fma(t32, t521, fma(t28, t520, t203_f)));
-    let t205_f = fma(t186, t471, fma(t185, t470, fma(t184, t469, t183 * t468)));
-    let t206_f = fma(t36, t519, fma(t188, t473, fma(t187, t472, t205_f)));
-    let t207_f = fma(t174, t522, fma(t44, t521, fma(t40, t520, t206_f)));
-    let t208_f = fma(t236, t471, fma(t235, t470, fma(t234, t469, t233 * t468)));
-    let t209_f = fma(t35, t519, fma(t238, t473, fma(t237, t472, t208_f)));
-    let t210_f = fma(t224, t522, fma(t43, t521, fma(t39, t520, t209_f)));
-    let t211_f = fma(t286, t471, fma(t285, t470, fma(t284, t469, t283 * t468)));
-    let t212_f = fma(t57, t519, fma(t288, t473, fma(t287, t472, t211_f)));
-    let t213_f = fma(t274, t522, fma(t63, t521, fma(t60, t520, t212_f)));
-    let t214_f = fma(t274, t434, fma(t63, t433, fma(t60, t432, t57 * t431)));
-    let t215_f = fma(
-        fma(t176, t524, fma(t175, t523, t207_f)),
-        v[3],
+    let t138_f = fma(t122, t464, fma(t34, t463, fma(t30, t462, t26 * t461)));
+    let t139_f = fma(t122, t382, fma(t34, t381, fma(t30, t380, t26 * t379)));
+    let t140_f = fma(
         fma(
-            fma(t126, t524, fma(t125, t523, t204_f)),
-            v[2],
+            t124,
             fma(
-                fma(t79, t523, fma(t78, t522, fma(t13, t520, t201_f))),
-                v[1],
-                t521 * v[0],
+                0.5 * t30,
+                t575,
+                fma(-0.5 * t26, t576, fma(-0.5 * t30, t563, 0.5 * t26 * t564)),
             ),
+            fma(t123, t618, t134_f),
         ),
+        v[3],
+        fma(fma(t79, t618, t131_f), v[2], fma(fma(t66, t578, t616), v[1], t617 * v[0])),
     );
-    let t216_f = fma(t87, t389, fma(t86, t388, fma(t85, t387, t84 * t386)));
-    let t217_f = fma(t14, t437, fma(t89, t391, fma(t88, t390, t216_f)));
-    let t218_f = fma(t136, t389, fma(t135, t388, fma(t134, t387, t133 * t386)));
-    let t219_f = fma(t24, t437, fma(t138, t391, fma(t137, t390, t218_f)));
-    let t220_f = fma(t124, t440, fma(t32, t439, fma(t28, t438, t219_f)));
-    let t221_f = fma(t186, t389, fma(t185, t388, fma(t184, t387, t183 * t386)));
-    let t222_f = fma(t36, t437, fma(t188, t391, fma(t187, t390, t221_f)));
-    let t223_f = fma(t174, t440, fma(t44, t439, fma(t40, t438, t222_f)));
-    let t224_f = fma(t236, t389, fma(t235, t388, fma(t234, t387, t233 * t386)));
-    let t225_f = fma(t35, t437, fma(t238, t391, fma(t237, t390, t224_f)));
-    let t226_f = fma(t224, t440, fma(t43, t439, fma(t39, t438, t225_f)));
-    let t227_f = fma(t286, t389, fma(t285, t388, fma(t284, t387, t283 * t386)));
-    let t228_f = fma(t57, t437, fma(t288, t391, fma(t287, t390, t227_f)));
-    let t229_f = fma(t274, t440, fma(t63, t439, fma(t60, t438, t228_f)));
-    let t230_f = fma(
-        fma(t176, t442, fma(t175, t441, t223_f)),
+    let t141_f = fma(t86, t501, fma(t85, t500, fma(t84, t499, t83 * t498)));
+    let t142_f = fma(t22, t549, fma(t16, t547, fma(t87, t503, t141_f)));
+    let t143_f = fma(t134, t501, fma(t133, t500, fma(t132, t499, t131 * t498)));
+    let t144_f = fma(t26, t547, fma(t136, t503, fma(t135, t502, t143_f)));
+    let t145_f = fma(t122, t550, fma(t34, t549, fma(t30, t548, t144_f)));
+    let t146_f = fma(t184, t501, fma(t183, t500, fma(t182, t499, t181 * t498)));
+    let t147_f = fma(t25, t547, fma(t186, t503, fma(t185, t502, t146_f)));
+    let t148_f = fma(t172, t550, fma(t33, t549, fma(t29, t548, t147_f)));
+    let t149_f = fma(t172, t464, fma(t33, t463, fma(t29, t462, t25 * t461)));
+    let t150_f = fma(t172, t382, fma(t33, t381, fma(t29, t380, t25 * t379)));
+    let t151_f = fma(
+        fma(t124, t552, fma(t123, t551, t145_f)),
         v[3],
-        fma(
-            fma(t126, t442, fma(t125, t441, t220_f)),
-            v[2],
-            fma(
-                fma(t79, t441, fma(t78, t440, fma(t13, t438, t217_f))),
-                v[1],
-                t439 * v[0],
-            ),
-        ),
+        fma(fma(t79, t551, t142_f), v[2], fma(fma(t66, t498, t548), v[1], t549 * v[0])),
+    );
+    let t152_f = fma(t86, t419, fma(t85, t418, fma(t84, t417, t83 * t416)));
+    let t153_f = fma(t22, t469, fma(t16, t467, fma(t87, t421, t152_f)));
+    let t154_f = fma(t134, t419, fma(t133, t418, fma(t132, t417, t131 * t416)));
+    let t155_f = fma(t26, t467, fma(t136, t421, fma(t135, t420, t154_f)));
+    let t156_f = fma(t122, t470, fma(t34, t469, fma(t30, t468, t155_f)));
+    let t157_f = fma(t184, t419, fma(t183, t418, fma(t182, t417, t181 * t416)));
+    let t158_f = fma(t25, t467, fma(t186, t421, fma(t185, t420, t157_f)));
+    let t159_f = fma(t172, t470, fma(t33, t469, fma(t29, t468, t158_f)));
+    let t160_f = fma(t234, t419, fma(t233, t418, fma(t232, t417, t231 * t416)));
+    let t161_f = fma(t47, t467, fma(t236, t421, fma(t235, t420, t160_f)));
+    let t162_f = fma(t222, t470, fma(t53, t469, fma(t50, t468, t161_f)));
+    let t163_f = fma(t222, t382, fma(t53, t381, fma(t50, t380, t47 * t379)));
+    let t164_f = fma(
+        fma(t124, t472, fma(t123, t471, t156_f)),
+        v[3],
+        fma(fma(t79, t471, t153_f), v[2], fma(fma(t66, t416, t468), v[1], t469 * v[0])),
+    );
+    let t165_f = fma(t86, t337, fma(t85, t336, fma(t84, t335, t83 * t334)));
+    let t166_f = fma(t22, t387, fma(t16, t385, fma(t87, t339, t165_f)));
+    let t167_f = fma(t134, t337, fma(t133, t336, fma(t132, t335, t131 * t334)));
+    let t168_f = fma(t26, t385, fma(t136, t339, fma(t135, t338, t167_f)));
+    let t169_f = fma(t122, t388, fma(t34, t387, fma(t30, t386, t168_f)));
+    let t170_f = fma(t184, t337, fma(t183, t336, fma(t182, t335, t181 * t334)));
+    let t171_f = fma(t25, t385, fma(t186, t339, fma(t185, t338, t170_f)));
+    let t172_f = fma(t172, t388, fma(t33, t387, fma(t29, t386, t171_f)));
+    let t173_f = fma(t234, t337, fma(t233, t336, fma(t232, t335, t231 * t334)));
+    let t174_f = fma(t47, t385, fma(t236, t339, fma(t235, t338, t173_f)));
+    let t175_f = fma(t222, t388, fma(t53, t387, fma(t50, t386, t174_f)));
+    let t176_f = fma(
+        fma(t124, t390, fma(t123, t389, t169_f)),
+        v[3],
+        fma(fma(t79, t389, t166_f), v[2], fma(fma(t66, t334, t386), v[1], t387 * v[0])),
     );
     [
-        fma(t433, v[6], fma(t515, v[5], fma(t597, v[4], t145_f))),
+        fma(t381, v[6], fma(t463, v[5], fma(t545, v[4], t113_f))),
+        fma(t380, v[6], fma(t462, v[5], fma(t544, v[4], t120_f))),
         fma(
-            fma(t79, t435, fma(t78, t434, fma(t13, t432, t14 * t431))),
+            fma(t79, t383, fma(t22, t381, t16 * t379)),
             v[6],
             fma(
-                fma(t79, t517, fma(t78, t516, fma(t13, t514, t14 * t513))),
+                fma(t79, t465, fma(t22, t463, t16 * t461)),
+                v[5],
+                fma(fma(t79, t546, fma(t22, t545, t16 * t543)), v[4], t129_f),
+            ),
+        ),
+        fma(
+            fma(t124, t384, fma(t123, t383, t139_f)),
+            v[6],
+            fma(
+                fma(t124, t466, fma(t123, t465, t138_f)),
                 v[5],
                 fma(
-                    fma(t79, t599, fma(t78, t598, fma(t13, t596, t14 * t595))),
+                    fma(
+                        t124,
+                        fma(-0.5, t542, fma(0.5, t541, fma(0.5, t524, t136_f))),
+                        fma(t123, t546, t137_f),
+                    ),
                     v[4],
-                    t162_f,
+                    t140_f,
                 ),
             ),
         ),
         fma(
-            fma(t126, t436, fma(t125, t435, t172_f)),
+            fma(t174, t384, fma(t173, t383, t150_f)),
             v[6],
             fma(
-                fma(t126, t518, fma(t125, t517, t171_f)),
+                fma(t174, t466, fma(t173, t465, t149_f)),
                 v[5],
-                fma(fma(t126, t600, fma(t125, t599, t170_f)), v[4], t173_f),
+                fma(fma(t174, t552, fma(t173, t551, t148_f)), v[4], t151_f),
             ),
         ),
         fma(
-            fma(t176, t436, fma(t175, t435, t184_f)),
+            fma(t224, t384, fma(t223, t383, t163_f)),
             v[6],
             fma(
-                fma(t176, t518, fma(t175, t517, t183_f)),
+                fma(t224, t472, fma(t223, t471, t162_f)),
                 v[5],
-                fma(fma(t176, t600, fma(t175, t599, t182_f)), v[4], t185_f),
+                fma(fma(t174, t472, fma(t173, t471, t159_f)), v[4], t164_f),
             ),
         ),
         fma(
-            fma(t226, t436, fma(t225, t435, t198_f)),
-            v[6],
-            fma(
-                fma(t226, t518, fma(t225, t517, t197_f)),
-                v[5],
-                fma(fma(t226, t606, fma(t225, t605, t196_f)), v[4], t199_f),
-            ),
-        ),
-        fma(
-            fma(t276, t436, fma(t275, t435, t214_f)),
-            v[6],
-            fma(
-                fma(t276, t524, fma(t275, t523, t213_f)),
-                v[5],
-                fma(fma(t226, t524, fma(t225, t523, t210_f)), v[4], t215_f),
-            ),
-        ),
-        fma(
-            fma(t276, t442, fma(t275, t441, t229_f)),
+            fma(t224, t390, fma(t223, t389, t175_f)),
             v[5],
-            fma(fma(t226, t442, fma(t225, t441, t226_f)), v[4], t230_f),
+            fma(fma(t174, t390, fma(t173, t389, t172_f)), v[4], t176_f),
         ),
     ]
 }
 /// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
 pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
-    let q1 = q[0];
     let q2 = q[1];
     let q3 = q[2];
     let q4 = q[3];
     let q5 = q[4];
     let q6 = q[5];
     let q7 = q[6];
-    let t0 = q1.sin();
-    let t1 = q2.cos();
-    let t2 = q2.sin();
-    let t3 = q3.cos();
-    let t4 = q3.sin();
-    let t5 = q4.cos();
-    let t6 = q4.sin();
-    let t7 = q5.cos();
-    let t8 = q5.sin();
-    let t9 = q6.cos();
-    let t10 = q6.sin();
-    let t11 = q7.cos();
-    let t12 = q7.sin();
-    let t13 = q1.cos();
-    let t14 = -t0;
-    let t15 = t0;
-    let t16 = t1 * t13;
-    let t17 = -t2 * t13;
-    let t18 = t1 * t15;
-    let t19 = -t2 * t15;
-    let t20 = -t2;
-    let t21 = -t1;
-    let t22 = fma(t4, t14, t3 * t16);
-    let t23 = fma(-t4, t16, t3 * t14);
-    let t24 = -t17;
-    let t25 = p.o3y * t17;
-    let t26 = fma(t4, t13, t3 * t18);
-    let t27 = fma(-t4, t18, t3 * t13);
-    let t28 = -t19;
-    let t29 = p.o3y * t19;
-    let t30 = t3 * t20;
-    let t31 = -t4 * t20;
-    let t32 = -t21;
-    let t33 = fma(p.o3y, t21, p.o1z);
-    let t34 = fma(t6, t24, t5 * t22);
-    let t35 = fma(-t6, t22, t5 * t24);
-    let t36 = -t23;
-    let t37 = fma(p.o4x, t22, t25);
-    let t38 = fma(t6, t28, t5 * t26);
-    let t39 = fma(-t6, t26, t5 * t28);
-    let t40 = -t27;
-    let t41 = fma(p.o4x, t26, t29);
-    let t42 = fma(t6, t32, t5 * t30);
-    let t43 = fma(-t6, t30, t5 * t32);
-    let t44 = -t31;
-    let t45 = fma(p.o4x, t30, t33);
-    let t46 = fma(-t8, t36, t7 * t34);
-    let t47 = fma(-t7, t36, -t8 * t34);
-    let t48 = fma(p.o5y, t35, fma(p.o5x, t34, t37));
-    let t49 = fma(-t8, t40, t7 * t38);
-    let t50 = fma(-t7, t40, -t8 * t38);
-    let t51 = fma(p.o5y, t39, fma(p.o5x, t38, t41));
-    let t52 = fma(-t8, t44, t7 * t42);
-    let t53 = fma(-t7, t44, -t8 * t42);
-    let t54 = fma(p.o5y, t43, fma(p.o5x, t42, t45));
-    let t55 = fma(t10, t35, t9 * t46);
-    let t56 = fma(-t10, t46, t9 * t35);
-    let t57 = -t47;
-    let t58 = fma(t10, t39, t9 * t49);
-    let t59 = fma(-t10, t49, t9 * t39);
-    let t60 = -t50;
-    let t61 = fma(t10, t43, t9 * t52);
-    let t62 = fma(-t10, t52, t9 * t43);
-    let t63 = -t53;
-    let t64 = fma(t12, t57, t11 * t55);
-    let t65 = fma(-t12, t55, t11 * t57);
-    let t66 = -t56;
-    let t67 = fma(p.o7x, t55, t48);
-    let t68 = fma(t12, t60, t11 * t58);
-    let t69 = fma(-t12, t58, t11 * t60);
-    let t70 = -t59;
-    let t71 = fma(p.o7x, t58, t51);
-    let t72 = fma(t12, t63, t11 * t61);
-    let t73 = fma(-t12, t61, t11 * t63);
-    let t74 = -t62;
-    let t75 = fma(p.o7x, t61, t54);
-    let t76 = fma(
-        t12,
+    let t0 = q2.cos();
+    let t1 = q3.cos();
+    let t2 = q3.sin();
+    let t3 = q4.cos();
+    let t4 = q4.sin();
+    let t5 = q5.cos();
+    let t6 = q5.sin();
+    let t7 = q6.cos();
+    let t8 = q6.sin();
+    let t9 = q7.cos();
+    let t10 = q7.sin();
+    let t11 = t0;
+    let t12 = -q2.sin();
+    let t13 = -t0;
+    let t14 = t1 * t11;
+    let t15 = -t2 * t11;
+    let t16 = -t12;
+    let t17 = p.o3y * t12;
+    let t18 = t2;
+    let t19 = t1;
+    let t20 = t1 * t12;
+    let t21 = -t2 * t12;
+    let t22 = -t13;
+    let t23 = p.o3y * t13;
+    let t24 = fma(t4, t16, t3 * t14);
+    let t25 = fma(-t4, t14, t3 * t16);
+    let t26 = -t15;
+    let t27 = fma(p.o4x, t14, t17);
+    let t28 = t3 * t18;
+    let t29 = -t4 * t18;
+    let t30 = -t19;
+    let t31 = p.o4x * t18;
+    let t32 = fma(t4, t22, t3 * t20);
+    let t33 = fma(-t4, t20, t3 * t22);
+    let t34 = -t21;
+    let t35 = fma(p.o4x, t20, t23);
+    let t36 = fma(-t6, t26, t5 * t24);
+    let t37 = fma(-t5, t26, -t6 * t24);
+    let t38 = fma(p.o5y, t25, fma(p.o5x, t24, t27));
+    let t39 = fma(-t6, t30, t5 * t28);
+    let t40 = fma(-t5, t30, -t6 * t28);
+    let t41 = fma(p.o5y, t29, fma(p.o5x, t28, t31));
+    let t42 = fma(-t6, t34, t5 * t32);
+    let t43 = fma(-t5, t34, -t6 * t32);
+    let t44 = fma(p.o5y, t33, fma(p.o5x, t32, t35));
+    let t45 = fma(t8, t25, t7 * t36);
+    let t46 = fma(-t8, t36, t7 * t25);
+    let t47 = -t37;
+    let t48 = fma(t8, t29, t7 * t39);
+    let t49 = fma(-t8, t39, t7 * t29);
+    let t50 = -t40;
+    let t51 = fma(t8, t33, t7 * t42);
+    let t52 = fma(-t8, t42, t7 * t33);
+    let t53 = -t43;
+    let t54 = fma(t10, t47, t9 * t45);
+    let t55 = fma(-t10, t45, t9 * t47);
+    let t56 = -t46;
+    let t57 = fma(p.o7x, t45, t38);
+    let t58 = fma(t10, t50, t9 * t48);
+    let t59 = fma(-t10, t48, t9 * t50);
+    let t60 = -t49;
+    let t61 = fma(p.o7x, t48, t41);
+    let t62 = fma(t10, t53, t9 * t51);
+    let t63 = fma(-t10, t51, t9 * t53);
+    let t64 = -t52;
+    let t65 = fma(p.o7x, t51, t44);
+    let t66 = fma(
+        t10,
         fma(-p.m7 * p.c7x, p.c7z, p.i7xz),
-        t11 * fma(-p.m7 * p.c7y, p.c7z, p.i7yz),
+        t9 * fma(-p.m7 * p.c7y, p.c7z, p.i7yz),
     );
-    let t77 = fma(p.c1y, t14, p.c1x * t13);
-    let t78 = fma(p.c1y, t13, p.c1x * t15);
-    let t79 = p.o1z + p.c1z;
-    let t80 = -p.o1z * t13;
-    let t81 = p.o1z * t14;
-    let t82 = fma(p.c2z, t14, fma(p.c2y, t17, p.c2x * t16));
-    let t83 = fma(p.c2z, t13, fma(p.c2y, t19, p.c2x * t18));
-    let t84 = fma(p.c2y, t21, fma(p.c2x, t20, p.o1z));
-    let t85 = fma(p.i2xz, t14, fma(p.i2xy, t17, p.i2xx * t16));
-    let t86 = fma(p.i2yz, t14, fma(p.i2yy, t17, p.i2xy * t16));
-    let t87 = fma(p.i2zz, t14, fma(p.i2yz, t17, p.i2xz * t16));
-    let t88 = fma(p.i2xz, t13, fma(p.i2xy, t19, p.i2xx * t18));
-    let t89 = fma(p.i2yz, t13, fma(p.i2yy, t19, p.i2xy * t18));
-    let t90 = p.m2 * t82;
-    let t91 = p.m2 * t83;
-    let t92 = p.m2 * t84;
-    let t93 = p.m2 * fma(t84, t84, fma(t83, t83, t82 * t82));
-    let t94 = fma(-t28, t33, t29 * t32);
-    let t95 = fma(-t25, t32, t24 * t33);
-    let t96 = fma(-t24, t29, t25 * t28);
-    let t97 = fma(p.c3z, t24, fma(p.c3y, t23, fma(p.c3x, t22, t25)));
-    let t98 = fma(p.c3z, t28, fma(p.c3y, t27, fma(p.c3x, t26, t29)));
-    let t99 = fma(p.c3z, t32, fma(p.c3y, t31, fma(p.c3x, t30, t33)));
-    let t100 = fma(p.i3xz, t24, fma(p.i3xy, t23, p.i3xx * t22));
-    let t101 = fma(p.i3yz, t24, fma(p.i3yy, t23, p.i3xy * t22));
-    let t102 = fma(p.i3zz, t24, fma(p.i3yz, t23, p.i3xz * t22));
-    let t103 = fma(p.i3xz, t28, fma(p.i3xy, t27, p.i3xx * t26));
-    let t104 = fma(p.i3yz, t28, fma(p.i3yy, t27, p.i3xy * t26));
-    let t105 = fma(p.i3zz, t28, fma(p.i3yz, t27, p.i3xz * t26));
-    let t106 = p.m3 * t97;
-    let t107 = p.m3 * t98;
-    let t108 = p.m3 * t99;
-    let t109 = p.m3 * fma(t99, t99, fma(t98, t98, t97 * t97));
-    let t110 = fma(-t40, t45, t41 * t44);
-    let t111 = fma(-t37, t44, t36 * t45);
-    let t112 = fma(-t36, t41, t37 * t40);
-    let t113 = fma(p.c4z, t36, fma(p.c4y, t35, fma(p.c4x, t34, t37)));
-    let t114 = fma(p.c4z, t40, fma(p.c4y, t39, fma(p.c4x, t38, t41)));
-    let t115 = fma(p.c4z, t44, fma(p.c4y, t43, fma(p.c4x, t42, t45)));
-    let t116 = fma(p.i4xz, t36, fma(p.i4xy, t35, p.i4xx * t34));
-    let t117 = fma(p.i4yz, t36, fma(p.i4yy, t35, p.i4xy * t34));
-    let t118 = fma(p.i4zz, t36, fma(p.i4yz, t35, p.i4xz * t34));
-    let t119 = fma(p.i4xz, t40, fma(p.i4xy, t39, p.i4xx * t38));
-    let t120 = fma(p.i4yz, t40, fma(p.i4yy, t39, p.i4xy * t38));
-    let t121 = fma(p.i4zz, t40, fma(p.i4yz, t39, p.i4xz * t38));
-    let t122 = p.m4 * t113;
-    let t123 = p.m4 * t114;
-    let t124 = p.m4 * t115;
-    let t125 = p.m4 * fma(t115, t115, fma(t114, t114, t113 * t113));
-    let t126 = fma(-t39, t54, t43 * t51);
-    let t127 = fma(-t43, t48, t35 * t54);
-    let t128 = fma(-t35, t51, t39 * t48);
-    let t129 = fma(p.c5z, t35, fma(p.c5y, t47, fma(p.c5x, t46, t48)));
-    let t130 = fma(p.c5z, t39, fma(p.c5y, t50, fma(p.c5x, t49, t51)));
-    let t131 = fma(p.c5z, t43, fma(p.c5y, t53, fma(p.c5x, t52, t54)));
-    let t132 = fma(p.i5xz, t35, fma(p.i5xy, t47, p.i5xx * t46));
-    let t133 = fma(p.i5yz, t35, fma(p.i5yy, t47, p.i5xy * t46));
-    let t134 = fma(p.i5zz, t35, fma(p.i5yz, t47, p.i5xz * t46));
-    let t135 = fma(p.i5xz, t39, fma(p.i5xy, t50, p.i5xx * t49));
-    let t136 = fma(p.i5yz, t39, fma(p.i5yy, t50, p.i5xy * t49));
-    let t137 = fma(p.i5zz, t39, fma(p.i5yz, t50, p.i5xz * t49));
-    let t138 = p.m5 * t129;
-    let t139 = p.m5 * t130;
-    let t140 = p.m5 * t131;
-    let t141 = p.m5 * fma(t131, t131, fma(t130, t130, t129 * t129));
-    let t142 = fma(-t54, t60, t51 * t63);
-    let t143 = fma(-t48, t63, t54 * t57);
-    let t144 = fma(-t51, t57, t48 * t60);
-    let t145 = fma(p.c6z, t57, fma(p.c6y, t56, fma(p.c6x, t55, t48)));
-    let t146 = fma(p.c6z, t60, fma(p.c6y, t59, fma(p.c6x, t58, t51)));
-    let t147 = fma(p.c6z, t63, fma(p.c6y, t62, fma(p.c6x, t61, t54)));
-    let t148 = fma(p.i6xz, t57, fma(p.i6xy, t56, p.i6xx * t55));
-    let t149 = fma(p.i6yz, t57, fma(p.i6yy, t56, p.i6xy * t55));
-    let t150 = fma(p.i6zz, t57, fma(p.i6yz, t56, p.i6xz * t55));
-    let t151 = fma(p.i6xz, t60, fma(p.i6xy, t59, p.i6xx * t58));
-    let t152 = fma(p.i6yz, t60, fma(p.i6yy, t59, p.i6xy * t58));
-    let t153 = fma(p.i6zz, t60, fma(p.i6yz, t59, p.i6xz * t58));
-    let t154 = p.m6 * t145;
-    let t155 = p.m6 * t146;
-    let t156 = p.m6 * t147;
-    let t157 = p.m6 * fma(t147, t147, fma(t146, t146, t145 * t145));
-    let t158 = fma(-t70, t75, t71 * t74);
-    let t159 = fma(-t67, t74, t66 * t75);
-    let t160 = fma(-t66, t71, t67 * t70);
-    let t161 = fma(p.c7z, t66, fma(p.c7y, t65, fma(p.c7x, t64, t67)));
-    let t162 = fma(p.c7z, t70, fma(p.c7y, t69, fma(p.c7x, t68, t71)));
-    let t163 = fma(p.c7z, t74, fma(p.c7y, t73, fma(p.c7x, t72, t75)));
-    let t164 = fma(p.i7xz, t66, fma(p.i7xy, t65, p.i7xx * t64));
-    let t165 = fma(p.i7yz, t66, fma(p.i7yy, t65, p.i7xy * t64));
-    let t166 = fma(p.i7zz, t66, fma(p.i7yz, t65, p.i7xz * t64));
-    let t167 = fma(p.i7xz, t70, fma(p.i7xy, t69, p.i7xx * t68));
-    let t168 = fma(p.i7yz, t70, fma(p.i7yy, t69, p.i7xy * t68));
-    let t169 = fma(p.i7zz, t70, fma(p.i7yz, t69, p.i7xz * t68));
-    let t170 = p.m7 * t161;
-    let t171 = p.m7 * t162;
-    let t172 = p.m7 * t163;
-    let t173 = p.m7 * fma(t163, t163, fma(t162, t162, t161 * t161));
-    let t174 = fma(-t161, t170, fma(t66, t166, fma(t65, t165, t64 * t164))) + t173;
-    let t175 = fma(-t162, t170, fma(t70, t166, fma(t69, t165, t68 * t164)));
-    let t176 = fma(-t163, t170, fma(t74, t166, fma(t73, t165, t72 * t164)));
-    let t177 = fma(-t162, t171, fma(t70, t169, fma(t69, t168, t68 * t167)) + t173);
-    let t178 = fma(-t163, t171, fma(t74, t169, fma(t73, t168, t72 * t167)));
-    let t179 = fma(
-        -t163,
-        t172,
+    let t67 = fma(p.c2y, t12, p.c2x * t11);
+    let t68 = fma(p.c2y, t13, p.c2x * t12);
+    let t69 = p.m2 * p.c2z;
+    let t70 = p.m2 * fma(t68, t68, fma(t67, t67, p.c2z * p.c2z));
+    let t71 = fma(-t17, t22, t16 * t23);
+    let t72 = fma(p.c3z, t16, fma(p.c3y, t15, fma(p.c3x, t14, t17)));
+    let t73 = fma(p.c3y, t19, p.c3x * t18);
+    let t74 = fma(p.c3z, t22, fma(p.c3y, t21, fma(p.c3x, t20, t23)));
+    let t75 = fma(p.i3xz, t16, fma(p.i3xy, t15, p.i3xx * t14));
+    let t76 = fma(p.i3yz, t16, fma(p.i3yy, t15, p.i3xy * t14));
+    let t77 = fma(p.i3zz, t16, fma(p.i3yz, t15, p.i3xz * t14));
+    let t78 = fma(p.i3xy, t19, p.i3xx * t18);
+    let t79 = fma(p.i3yy, t19, p.i3xy * t18);
+    let t80 = p.m3 * t72;
+    let t81 = p.m3 * t73;
+    let t82 = p.m3 * t74;
+    let t83 = p.m3 * fma(t74, t74, fma(t73, t73, t72 * t72));
+    let t84 = fma(-t30, t35, t31 * t34);
+    let t85 = fma(-t27, t34, t26 * t35);
+    let t86 = fma(-t26, t31, t27 * t30);
+    let t87 = fma(p.c4z, t26, fma(p.c4y, t25, fma(p.c4x, t24, t27)));
+    let t88 = fma(p.c4z, t30, fma(p.c4y, t29, fma(p.c4x, t28, t31)));
+    let t89 = fma(p.c4z, t34, fma(p.c4y, t33, fma(p.c4x, t32, t35)));
+    let t90 = fma(p.i4xz, t26, fma(p.i4xy, t25, p.i4xx * t24));
+    let t91 = fma(p.i4yz, t26, fma(p.i4yy, t25, p.i4xy * t24));
+    let t92 = fma(p.i4zz, t26, fma(p.i4yz, t25, p.i4xz * t24));
+    let t93 = fma(p.i4xz, t30, fma(p.i4xy, t29, p.i4xx * t28));
+    let t94 = fma(p.i4yz, t30, fma(p.i4yy, t29, p.i4xy * t28));
+    let t95 = fma(p.i4zz, t30, fma(p.i4yz, t29, p.i4xz * t28));
+    let t96 = p.m4 * t87;
+    let t97 = p.m4 * t88;
+    let t98 = p.m4 * t89;
+    let t99 = p.m4 * fma(t89, t89, fma(t88, t88, t87 * t87));
+    let t100 = fma(-t29, t44, t33 * t41);
+    let t101 = fma(-t33, t38, t25 * t44);
+    let t102 = fma(-t25, t41, t29 * t38);
+    let t103 = fma(p.c5z, t25, fma(p.c5y, t37, fma(p.c5x, t36, t38)));
+    let t104 = fma(p.c5z, t29, fma(p.c5y, t40, fma(p.c5x, t39, t41)));
+    let t105 = fma(p.c5z, t33, fma(p.c5y, t43, fma(p.c5x, t42, t44)));
+    let t106 = fma(p.i5xz, t25, fma(p.i5xy, t37, p.i5xx * t36));
+    let t107 = fma(p.i5yz, t25, fma(p.i5yy, t37, p.i5xy * t36));
+    let t108 = fma(p.i5zz, t25, fma(p.i5yz, t37, p.i5xz * t36));
+    let t109 = fma(p.i5xz, t29, fma(p.i5xy, t40, p.i5xx * t39));
+    let t110 = fma(p.i5yz, t29, fma(p.i5yy, t40, p.i5xy * t39));
+    let t111 = fma(p.i5zz, t29, fma(p.i5yz, t40, p.i5xz * t39));
+    let t112 = p.m5 * t103;
+    let t113 = p.m5 * t104;
+    let t114 = p.m5 * t105;
+    let t115 = p.m5 * fma(t105, t105, fma(t104, t104, t103 * t103));
+    let t116 = fma(-t44, t50, t41 * t53);
+    let t117 = fma(-t38, t53, t44 * t47);
+    let t118 = fma(-t41, t47, t38 * t50);
+    let t119 = fma(p.c6z, t47, fma(p.c6y, t46, fma(p.c6x, t45, t38)));
+    let t120 = fma(p.c6z, t50, fma(p.c6y, t49, fma(p.c6x, t48, t41)));
+    let t121 = fma(p.c6z, t53, fma(p.c6y, t52, fma(p.c6x, t51, t44)));
+    let t122 = fma(p.i6xz, t47, fma(p.i6xy, t46, p.i6xx * t45));
+    let t123 = fma(p.i6yz, t47, fma(p.i6yy, t46, p.i6xy * t45));
+    let t124 = fma(p.i6zz, t47, fma(p.i6yz, t46, p.i6xz * t45));
+    let t125 = fma(p.i6xz, t50, fma(p.i6xy, t49, p.i6xx * t48));
+    let t126 = fma(p.i6yz, t50, fma(p.i6yy, t49, p.i6xy * t48));
+    let t127 = fma(p.i6zz, t50, fma(p.i6yz, t49, p.i6xz * t48));
+    let t128 = p.m6 * t119;
+    let t129 = p.m6 * t120;
+    let t130 = p.m6 * t121;
+    let t131 = p.m6 * fma(t121, t121, fma(t120, t120, t119 * t119));
+    let t132 = fma(-t60, t65, t61 * t64);
+    let t133 = fma(-t57, t64, t56 * t65);
+    let t134 = fma(-t56, t61, t57 * t60);
+    let t135 = fma(p.c7z, t56, fma(p.c7y, t55, fma(p.c7x, t54, t57)));
+    let t136 = fma(p.c7z, t60, fma(p.c7y, t59, fma(p.c7x, t58, t61)));
+    let t137 = fma(p.c7z, t64, fma(p.c7y, t63, fma(p.c7x, t62, t65)));
+    let t138 = fma(p.i7xz, t56, fma(p.i7xy, t55, p.i7xx * t54));
+    let t139 = fma(p.i7yz, t56, fma(p.i7yy, t55, p.i7xy * t54));
+    let t140 = fma(p.i7zz, t56, fma(p.i7yz, t55, p.i7xz * t54));
+    let t141 = fma(p.i7xz, t60, fma(p.i7xy, t59, p.i7xx * t58));
+    let t142 = fma(p.i7yz, t60, fma(p.i7yy, t59, p.i7xy * t58));
+    let t143 = fma(p.i7zz, t60, fma(p.i7yz, t59, p.i7xz * t58));
+    let t144 = p.m7 * t135;
+    let t145 = p.m7 * t136;
+    let t146 = p.m7 * t137;
+    let t147 = p.m7 * fma(t137, t137, fma(t136, t136, t135 * t135));
+    let t148 = fma(-t135, t144, fma(t56, t140, fma(t55, t139, t54 * t138))) + t147;
+    let t149 = fma(-t136, t144, fma(t60, t140, fma(t59, t139, t58 * t138)));
+    let t150 = fma(-t137, t144, fma(t64, t140, fma(t63, t139, t62 * t138)));
+    let t151 = fma(-t136, t145, fma(t60, t143, fma(t59, t142, t58 * t141)) + t147);
+    let t152 = fma(-t137, t145, fma(t64, t143, fma(t63, t142, t62 * t141)));
+    let t153 = fma(
+        -t137,
+        t146,
         fma(
-            t74,
-            fma(p.i7zz, t74, fma(p.i7yz, t73, p.i7xz * t72)),
+            t64,
+            fma(p.i7zz, t64, fma(p.i7yz, t63, p.i7xz * t62)),
             fma(
-                t73,
-                fma(p.i7yz, t74, fma(p.i7yy, t73, p.i7xy * t72)),
-                t72 * fma(p.i7xz, t74, fma(p.i7xy, t73, p.i7xx * t72)),
+                t63,
+                fma(p.i7yz, t64, fma(p.i7yy, t63, p.i7xy * t62)),
+                t62 * fma(p.i7xz, t64, fma(p.i7xy, t63, p.i7xx * t62)),
             ),
-        ) + t173,
+        ) + t147,
     );
-    let t0_f = fma(t160, t171, fma(t74, t176, fma(t70, t175, t66 * t174)));
-    let t180 = fma(-t159, t172, t0_f);
-    let t1_f = fma(t158, t172, fma(t74, t178, fma(t70, t177, t66 * t175)));
-    let t181 = fma(-t160, t170, t1_f);
-    let t2_f = fma(t159, t170, fma(t74, t179, fma(t70, t178, t66 * t176)));
-    let t182 = fma(-t158, t171, t2_f);
-    let t183 = fma(t70, t172, fma(-t74, t171, p.m7 * t158));
-    let t184 = fma(t74, t170, fma(-t66, t172, p.m7 * t159));
-    let t185 = fma(t66, t171, fma(-t70, t170, p.m7 * t160));
-    let t186 = p.m6 + p.m7;
-    let t187 = t154 + t170;
-    let t188 = t155 + t171;
-    let t189 = t156 + t172;
-    let t190 = fma(-t145, t154, fma(t57, t150, fma(t56, t149, t55 * t148))) + t157
-        + t174;
-    let t191 = fma(-t146, t154, fma(t60, t150, fma(t59, t149, t58 * t148))) + t175;
-    let t192 = fma(-t147, t154, fma(t63, t150, fma(t62, t149, t61 * t148))) + t176;
-    let t193 = fma(-t146, t155, fma(t60, t153, fma(t59, t152, t58 * t151)) + t157)
-        + t177;
-    let t194 = fma(-t147, t155, fma(t63, t153, fma(t62, t152, t61 * t151))) + t178;
-    let t195 = fma(
-        -t147,
-        t156,
+    let t0_f = fma(t134, t145, fma(t64, t150, fma(t60, t149, t56 * t148)));
+    let t154 = fma(-t133, t146, t0_f);
+    let t1_f = fma(t132, t146, fma(t64, t152, fma(t60, t151, t56 * t149)));
+    let t155 = fma(-t134, t144, t1_f);
+    let t2_f = fma(t133, t144, fma(t64, t153, fma(t60, t152, t56 * t150)));
+    let t156 = fma(-t132, t145, t2_f);
+    let t157 = fma(t60, t146, fma(-t64, t145, p.m7 * t132));
+    let t158 = fma(t64, t144, fma(-t56, t146, p.m7 * t133));
+    let t159 = fma(t56, t145, fma(-t60, t144, p.m7 * t134));
+    let t160 = p.m6 + p.m7;
+    let t161 = t128 + t144;
+    let t162 = t129 + t145;
+    let t163 = t130 + t146;
+    let t164 = fma(-t119, t128, fma(t47, t124, fma(t46, t123, t45 * t122))) + t131
+        + t148;
+    let t165 = fma(-t120, t128, fma(t50, t124, fma(t49, t123, t48 * t122))) + t149;
+    let t166 = fma(-t121, t128, fma(t53, t124, fma(t52, t123, t51 * t122))) + t150;
+    let t167 = fma(-t120, t129, fma(t50, t127, fma(t49, t126, t48 * t125)) + t131)
+        + t151;
+    let t168 = fma(-t121, t129, fma(t53, t127, fma(t52, t126, t51 * t125))) + t152;
+    let t169 = fma(
+        -t121,
+        t130,
         fma(
-            t63,
-            fma(p.i6zz, t63, fma(p.i6yz, t62, p.i6xz * t61)),
+            t53,
+            fma(p.i6zz, t53, fma(p.i6yz, t52, p.i6xz * t51)),
             fma(
-                t62,
-                fma(p.i6yz, t63, fma(p.i6yy, t62, p.i6xy * t61)),
-                t61 * fma(p.i6xz, t63, fma(p.i6xy, t62, p.i6xx * t61)),
+                t52,
+                fma(p.i6yz, t53, fma(p.i6yy, t52, p.i6xy * t51)),
+                t51 * fma(p.i6xz, t53, fma(p.i6xy, t52, p.i6xx * t51)),
             ),
-        ) + t157,
-    ) + t179;
-    let t3_f = fma(t144, t188, fma(t63, t192, fma(t60, t191, t57 * t190)));
-    let t196 = fma(-t143, t189, t3_f);
-    let t4_f = fma(t142, t189, fma(t63, t194, fma(t60, t193, t57 * t191)));
-    let t197 = fma(-t144, t187, t4_f);
-    let t5_f = fma(t143, t187, fma(t63, t195, fma(t60, t194, t57 * t192)));
-    let t198 = fma(-t142, t188, t5_f);
-    let t199 = fma(t60, t189, fma(-t63, t188, t142 * t186));
-    let t200 = fma(t63, t187, fma(-t57, t189, t143 * t186));
-    let t201 = fma(t57, t188, fma(-t60, t187, t144 * t186));
-    let t202 = p.m5 + t186;
-    let t203 = t138 + t187;
-    let t204 = t139 + t188;
-    let t205 = t140 + t189;
-    let t206 = fma(-t129, t138, fma(t35, t134, fma(t47, t133, t46 * t132))) + t141
-        + t190;
-    let t207 = fma(-t130, t138, fma(t39, t134, fma(t50, t133, t49 * t132))) + t191;
-    let t208 = fma(-t131, t138, fma(t43, t134, fma(t53, t133, t52 * t132))) + t192;
-    let t209 = fma(-t130, t139, fma(t39, t137, fma(t50, t136, t49 * t135)) + t141)
-        + t193;
-    let t210 = fma(-t131, t139, fma(t43, t137, fma(t53, t136, t52 * t135))) + t194;
-    let t211 = fma(
-        -t131,
-        t140,
+        ) + t131,
+    ) + t153;
+    let t3_f = fma(t118, t162, fma(t53, t166, fma(t50, t165, t47 * t164)));
+    let t170 = fma(-t117, t163, t3_f);
+    let t4_f = fma(t116, t163, fma(t53, t168, fma(t50, t167, t47 * t165)));
+    let t171 = fma(-t118, t161, t4_f);
+    let t5_f = fma(t117, t161, fma(t53, t169, fma(t50, t168, t47 * t166)));
+    let t172 = fma(-t116, t162, t5_f);
+    let t173 = fma(t50, t163, fma(-t53, t162, t116 * t160));
+    let t174 = fma(t53, t161, fma(-t47, t163, t117 * t160));
+    let t175 = fma(t47, t162, fma(-t50, t161, t118 * t160));
+    let t176 = p.m5 + t160;
+    let t177 = t112 + t161;
+    let t178 = t113 + t162;
+    let t179 = t114 + t163;
+    let t180 = fma(-t103, t112, fma(t25, t108, fma(t37, t107, t36 * t106))) + t115
+        + t164;
+    let t181 = fma(-t104, t112, fma(t29, t108, fma(t40, t107, t39 * t106))) + t165;
+    let t182 = fma(-t105, t112, fma(t33, t108, fma(t43, t107, t42 * t106))) + t166;
+    let t183 = fma(-t104, t113, fma(t29, t111, fma(t40, t110, t39 * t109)) + t115)
+        + t167;
+    let t184 = fma(-t105, t113, fma(t33, t111, fma(t43, t110, t42 * t109))) + t168;
+    let t185 = fma(
+        -t105,
+        t114,
         fma(
-            t43,
-            fma(p.i5zz, t43, fma(p.i5yz, t53, p.i5xz * t52)),
-            fma(
-                t53,
-                fma(p.i5yz, t43, fma(p.i5yy, t53, p.i5xy * t52)),
-                t52 * fma(p.i5xz, t43, fma(p.i5xy, t53, p.i5xx * t52)),
-            ),
-        ) + t141,
-    ) + t195;
-    let t6_f = fma(t128, t204, fma(t43, t208, fma(t39, t207, t35 * t206)));
-    let t212 = fma(-t127, t205, t6_f);
-    let t7_f = fma(t126, t205, fma(t43, t210, fma(t39, t209, t35 * t207)));
-    let t213 = fma(-t128, t203, t7_f);
-    let t8_f = fma(t127, t203, fma(t43, t211, fma(t39, t210, t35 * t208)));
-    let t214 = fma(-t126, t204, t8_f);
-    let t215 = fma(t39, t205, fma(-t43, t204, t126 * t202));
-    let t216 = fma(t43, t203, fma(-t35, t205, t127 * t202));
-    let t217 = fma(t35, t204, fma(-t39, t203, t128 * t202));
-    let t218 = p.m4 + t202;
-    let t219 = t122 + t203;
-    let t220 = t123 + t204;
-    let t221 = t124 + t205;
-    let t222 = fma(-t113, t122, fma(t36, t118, fma(t35, t117, t34 * t116))) + t125
-        + t206;
-    let t223 = fma(-t114, t122, fma(t40, t118, fma(t39, t117, t38 * t116))) + t207;
-    let t224 = fma(-t115, t122, fma(t44, t118, fma(t43, t117, t42 * t116))) + t208;
-    let t225 = fma(-t114, t123, fma(t40, t121, fma(t39, t120, t38 * t119)) + t125)
-        + t209;
-    let t226 = fma(-t115, t123, fma(t44, t121, fma(t43, t120, t42 * t119))) + t210;
-    let t227 = fma(
-        -t115,
-        t124,
-        fma(
-            t44,
-            fma(p.i4zz, t44, fma(p.i4yz, t43, p.i4xz * t42)),
+            t33,
+            fma(p.i5zz, t33, fma(p.i5yz, t43, p.i5xz * t42)),
             fma(
                 t43,
-                fma(p.i4yz, t44, fma(p.i4yy, t43, p.i4xy * t42)),
-                t42 * fma(p.i4xz, t44, fma(p.i4xy, t43, p.i4xx * t42)),
+                fma(p.i5yz, t33, fma(p.i5yy, t43, p.i5xy * t42)),
+                t42 * fma(p.i5xz, t33, fma(p.i5xy, t43, p.i5xx * t42)),
             ),
-        ) + t125,
-    ) + t211;
-    let t9_f = fma(t112, t220, fma(t44, t224, fma(t40, t223, t36 * t222)));
-    let t228 = fma(-t111, t221, t9_f);
-    let t10_f = fma(t110, t221, fma(t44, t226, fma(t40, t225, t36 * t223)));
-    let t229 = fma(-t112, t219, t10_f);
-    let t11_f = fma(t111, t219, fma(t44, t227, fma(t40, t226, t36 * t224)));
-    let t230 = fma(-t110, t220, t11_f);
-    let t231 = fma(t40, t221, fma(-t44, t220, t110 * t218));
-    let t232 = fma(t44, t219, fma(-t36, t221, t111 * t218));
-    let t233 = fma(t36, t220, fma(-t40, t219, t112 * t218));
-    let t234 = p.m3 + t218;
-    let t235 = t106 + t219;
-    let t236 = t107 + t220;
-    let t237 = t108 + t221;
-    let t238 = fma(-t97, t106, fma(t24, t102, fma(t23, t101, t22 * t100))) + t109 + t222;
-    let t239 = fma(-t98, t106, fma(t28, t102, fma(t27, t101, t26 * t100))) + t223;
-    let t240 = fma(-t99, t106, fma(t32, t102, fma(t31, t101, t30 * t100))) + t224;
-    let t241 = fma(-t98, t107, fma(t28, t105, fma(t27, t104, t26 * t103)) + t109) + t225;
-    let t242 = fma(-t99, t107, fma(t32, t105, fma(t31, t104, t30 * t103))) + t226;
-    let t243 = fma(
-        -t99,
-        t108,
+        ) + t115,
+    ) + t169;
+    let t6_f = fma(t102, t178, fma(t33, t182, fma(t29, t181, t25 * t180)));
+    let t186 = fma(-t101, t179, t6_f);
+    let t7_f = fma(t100, t179, fma(t33, t184, fma(t29, t183, t25 * t181)));
+    let t187 = fma(-t102, t177, t7_f);
+    let t8_f = fma(t101, t177, fma(t33, t185, fma(t29, t184, t25 * t182)));
+    let t188 = fma(-t100, t178, t8_f);
+    let t189 = fma(t29, t179, fma(-t33, t178, t100 * t176));
+    let t190 = fma(t33, t177, fma(-t25, t179, t101 * t176));
+    let t191 = fma(t25, t178, fma(-t29, t177, t102 * t176));
+    let t192 = p.m4 + t176;
+    let t193 = t96 + t177;
+    let t194 = t97 + t178;
+    let t195 = t98 + t179;
+    let t196 = fma(-t87, t96, fma(t26, t92, fma(t25, t91, t24 * t90))) + t99 + t180;
+    let t197 = fma(-t88, t96, fma(t30, t92, fma(t29, t91, t28 * t90))) + t181;
+    let t198 = fma(-t89, t96, fma(t34, t92, fma(t33, t91, t32 * t90))) + t182;
+    let t199 = fma(-t88, t97, fma(t30, t95, fma(t29, t94, t28 * t93)) + t99) + t183;
+    let t200 = fma(-t89, t97, fma(t34, t95, fma(t33, t94, t32 * t93))) + t184;
+    let t201 = fma(
+        -t89,
+        t98,
         fma(
-            t32,
-            fma(p.i3zz, t32, fma(p.i3yz, t31, p.i3xz * t30)),
+            t34,
+            fma(p.i4zz, t34, fma(p.i4yz, t33, p.i4xz * t32)),
             fma(
-                t31,
-                fma(p.i3yz, t32, fma(p.i3yy, t31, p.i3xy * t30)),
-                t30 * fma(p.i3xz, t32, fma(p.i3xy, t31, p.i3xx * t30)),
+                t33,
+                fma(p.i4yz, t34, fma(p.i4yy, t33, p.i4xy * t32)),
+                t32 * fma(p.i4xz, t34, fma(p.i4xy, t33, p.i4xx * t32)),
             ),
-        ) + t109,
-    ) + t227;
-    let t12_f = fma(t96, t236, fma(t32, t240, fma(t28, t239, t24 * t238)));
-    let t244 = fma(-t95, t237, t12_f);
-    let t13_f = fma(t94, t237, fma(t32, t242, fma(t28, t241, t24 * t239)));
-    let t245 = fma(-t96, t235, t13_f);
-    let t14_f = fma(t95, t235, fma(t32, t243, fma(t28, t242, t24 * t240)));
-    let t246 = fma(-t94, t236, t14_f);
-    let t247 = fma(t28, t237, fma(-t32, t236, t94 * t234));
-    let t248 = fma(t32, t235, fma(-t24, t237, t95 * t234));
-    let t249 = p.m2 + t234;
-    let t250 = t92 + t237;
-    let t251 = fma(-t83, t90, fma(t13, t87, fma(t19, t86, t18 * t85))) + t239;
-    let t252 = fma(
-        -t80,
-        t91 + t236,
+        ) + t99,
+    ) + t185;
+    let t9_f = fma(t86, t194, fma(t34, t198, fma(t30, t197, t26 * t196)));
+    let t202 = fma(-t85, t195, t9_f);
+    let t10_f = fma(t84, t195, fma(t34, t200, fma(t30, t199, t26 * t197)));
+    let t203 = fma(-t86, t193, t10_f);
+    let t11_f = fma(t85, t193, fma(t34, t201, fma(t30, t200, t26 * t198)));
+    let t204 = fma(-t84, t194, t11_f);
+    let t205 = fma(t34, t193, fma(-t26, t195, t85 * t192));
+    let t206 = t80 + t193;
+    let t207 = t82 + t195;
+    let t208 = fma(-t74, t80, fma(t22, t77, fma(t21, t76, t20 * t75))) + t198;
+    let t209 = fma(
+        -t74,
+        t81,
+        fma(t22, fma(p.i3yz, t19, p.i3xz * t18), fma(t21, t79, t20 * t78)),
+    ) + t200;
+    let t210 = fma(
+        -t74,
+        t82,
         fma(
-            t81,
-            t90 + t235,
+            t22,
+            fma(p.i3zz, t22, fma(p.i3yz, t21, p.i3xz * t20)),
             fma(
-                t13,
-                fma(-t84, t91, fma(t21, t89, t20 * t88)) + t242,
-                t14 * (fma(-t84, t90, fma(t21, t86, t20 * t85)) + t240),
+                t21,
+                fma(p.i3yz, t22, fma(p.i3yy, t21, p.i3xy * t20)),
+                t20 * fma(p.i3xz, t22, fma(p.i3xy, t21, p.i3xx * t20)),
             ),
-        ),
-    );
-    let t253 = fma(t81, t248, fma(t80, t247, fma(t13, t245, t14 * t244)));
-    let t254 = fma(t81, t232, fma(t80, t231, fma(t13, t229, t14 * t228)));
-    let t255 = fma(t81, t216, fma(t80, t215, fma(t13, t213, t14 * t212)));
-    let t256 = fma(t81, t200, fma(t80, t199, fma(t13, t197, t14 * t196)));
-    let t257 = fma(t81, t184, fma(t80, t183, fma(t13, t181, t14 * t180)));
-    let t15_f = fma(t94, t231, fma(t32, t230, fma(t28, t229, t24 * t228)));
-    let t258 = fma(t96, t233, fma(t95, t232, t15_f));
-    let t16_f = fma(t94, t215, fma(t32, t214, fma(t28, t213, t24 * t212)));
-    let t259 = fma(t96, t217, fma(t95, t216, t16_f));
-    let t17_f = fma(t94, t199, fma(t32, t198, fma(t28, t197, t24 * t196)));
-    let t260 = fma(t96, t201, fma(t95, t200, t17_f));
-    let t18_f = fma(t94, t183, fma(t32, t182, fma(t28, t181, t24 * t180)));
-    let t261 = fma(t96, t185, fma(t95, t184, t18_f));
-    let t19_f = fma(t110, t215, fma(t44, t214, fma(t40, t213, t36 * t212)));
-    let t262 = fma(t112, t217, fma(t111, t216, t19_f));
-    let t20_f = fma(t110, t199, fma(t44, t198, fma(t40, t197, t36 * t196)));
-    let t263 = fma(t112, t201, fma(t111, t200, t20_f));
-    let t21_f = fma(t110, t183, fma(t44, t182, fma(t40, t181, t36 * t180)));
-    let t264 = fma(t112, t185, fma(t111, t184, t21_f));
-    let t22_f = fma(t126, t199, fma(t43, t198, fma(t39, t197, t35 * t196)));
-    let t265 = fma(t128, t201, fma(t127, t200, t22_f));
-    let t23_f = fma(t126, t183, fma(t43, t182, fma(t39, t181, t35 * t180)));
-    let t266 = fma(t128, t185, fma(t127, t184, t23_f));
-    let t24_f = fma(
-        t230,
+        ) + t83,
+    ) + t201;
+    let t211 = fma(t22, t209, t16 * (fma(-t73, t80, fma(t19, t76, t18 * t75)) + t197));
+    let t212 = fma(t71, t206, fma(t22, t210, t16 * t208));
+    let t213 = fma(-t68, t69, fma(p.i2yz, t13, p.i2xz * t12)) + t209;
+    let t214 = fma(t71, t205, fma(t22, t204, t16 * t202));
+    let t215 = fma(t71, t190, fma(t22, t188, t16 * t186));
+    let t216 = fma(t71, t174, fma(t22, t172, t16 * t170));
+    let t217 = fma(t71, t158, fma(t22, t156, t16 * t154));
+    let t12_f = fma(t84, t189, fma(t34, t188, fma(t30, t187, t26 * t186)));
+    let t218 = fma(t86, t191, fma(t85, t190, t12_f));
+    let t13_f = fma(t84, t173, fma(t34, t172, fma(t30, t171, t26 * t170)));
+    let t219 = fma(t86, t175, fma(t85, t174, t13_f));
+    let t14_f = fma(t84, t157, fma(t34, t156, fma(t30, t155, t26 * t154)));
+    let t220 = fma(t86, t159, fma(t85, t158, t14_f));
+    let t15_f = fma(t100, t173, fma(t33, t172, fma(t29, t171, t25 * t170)));
+    let t221 = fma(t102, t175, fma(t101, t174, t15_f));
+    let t16_f = fma(t100, t157, fma(t33, t156, fma(t29, t155, t25 * t154)));
+    let t222 = fma(t102, t159, fma(t101, t158, t16_f));
+    let t17_f = fma(
+        t204,
         v[3],
         fma(
-            t246,
+            t212,
             v[2],
             fma(
-                t252,
+                t213,
                 v[1],
                 (fma(
-                    -t79,
-                    p.m1 * t79,
-                    fma(p.m1, fma(t79, t79, fma(t78, t78, t77 * t77)), p.i1zz),
+                    -p.c1z,
+                    p.m1 * p.c1z,
+                    fma(
+                        p.m1,
+                        fma(p.c1z, p.c1z, fma(p.c1x, p.c1x, p.c1y * p.c1y)),
+                        p.i1zz,
+                    ),
                 )
                     + (fma(
-                        -t84,
-                        t92,
-                        fma(
-                            t21,
-                            fma(p.i2yy, t21, p.i2xy * t20),
-                            t20 * fma(p.i2xy, t21, p.i2xx * t20),
-                        ) + t93,
-                    ) + t243)) * v[0],
-            ),
-        ),
-    );
-    let t25_f = fma(
-        t254,
-        v[3],
-        fma(
-            t253,
-            v[2],
-            fma(
-                fma(
-                    t81,
-                    fma(-t14, t250, t81 * t249),
-                    fma(
-                        t80,
-                        fma(t13, t250, t80 * t249),
+                        -t68,
+                        p.m2 * t68,
                         fma(
                             t13,
-                            fma(
-                                t80,
-                                t250,
-                                fma(
-                                    t13,
-                                    fma(
-                                        -t83,
-                                        t91,
-                                        fma(
-                                            t13,
-                                            fma(p.i2zz, t13, fma(p.i2yz, t19, p.i2xz * t18)),
-                                            fma(t19, t89, t18 * t88),
-                                        ) + t93,
-                                    ) + t241,
-                                    t14 * t251,
-                                ),
-                            ),
-                            t14
-                                * fma(
-                                    -t81,
-                                    t250,
-                                    fma(
-                                        t13,
-                                        t251,
-                                        t14
-                                            * (fma(-t82, t90, fma(t14, t87, fma(t17, t86, t16 * t85)))
-                                                + t93 + t238),
-                                    ),
-                                ),
-                        ),
-                    ),
-                ),
-                v[1],
-                t252 * v[0],
+                            fma(p.i2yy, t13, p.i2xy * t12),
+                            t12 * fma(p.i2xy, t13, p.i2xx * t12),
+                        ) + t70,
+                    ) + t210)) * v[0],
             ),
         ),
     );
-    let t26_f = fma(t94, t247, fma(t32, t246, fma(t28, t245, t24 * t244)));
-    let t27_f = fma(
-        t258,
+    let t18_f = fma(
+        t203,
         v[3],
         fma(
-            fma(t96, fma(t24, t236, fma(-t28, t235, t96 * t234)), fma(t95, t248, t26_f)),
+            t211,
             v[2],
-            fma(t253, v[1], t246 * v[0]),
+            fma(
+                fma(-p.c2z, t69, p.i2zz + t70)
+                    + (fma(-t73, t81, fma(t19, t79, t18 * t78) + t83) + t199),
+                v[1],
+                t213 * v[0],
+            ),
         ),
     );
-    let t28_f = fma(t110, t231, fma(t44, t230, fma(t40, t229, t36 * t228)));
-    let t29_f = fma(
-        fma(t112, t233, fma(t111, t232, t28_f)),
+    let t19_f = fma(
+        t214,
         v[3],
-        fma(t258, v[2], fma(t254, v[1], t230 * v[0])),
-    );
-    let t30_f = fma(t126, t215, fma(t43, t214, fma(t39, t213, t35 * t212)));
-    let t31_f = fma(t262, v[3], fma(t259, v[2], fma(t255, v[1], t214 * v[0])));
-    let t32_f = fma(t142, t199, fma(t63, t198, fma(t60, t197, t57 * t196)));
-    let t33_f = fma(t263, v[3], fma(t260, v[2], fma(t256, v[1], t198 * v[0])));
-    let t34_f = fma(t264, v[3], fma(t261, v[2], fma(t257, v[1], t182 * v[0])));
-    [
-        fma(t182, v[6], fma(t198, v[5], fma(t214, v[4], t24_f))),
-        fma(t257, v[6], fma(t256, v[5], fma(t255, v[4], t25_f))),
-        fma(t261, v[6], fma(t260, v[5], fma(t259, v[4], t27_f))),
-        fma(t264, v[6], fma(t263, v[5], fma(t262, v[4], t29_f))),
         fma(
-            t266,
+            fma(
+                t71,
+                fma(t22, t206, fma(-t16, t207, t71 * (p.m3 + t192))),
+                fma(
+                    t22,
+                    t212,
+                    t16
+                        * fma(
+                            -t71,
+                            t207,
+                            fma(
+                                t22,
+                                t208,
+                                t16
+                                    * (fma(-t72, t80, fma(t16, t77, fma(t15, t76, t14 * t75)))
+                                        + t83 + t196),
+                            ),
+                        ),
+                ),
+            ),
+            v[2],
+            fma(t211, v[1], t212 * v[0]),
+        ),
+    );
+    let t20_f = fma(
+        t84,
+        fma(t30, t195, fma(-t34, t194, t84 * t192)),
+        fma(t34, t204, fma(t30, t203, t26 * t202)),
+    );
+    let t21_f = fma(
+        fma(t86, fma(t26, t194, fma(-t30, t193, t86 * t192)), fma(t85, t205, t20_f)),
+        v[3],
+        fma(t214, v[2], fma(t203, v[1], t204 * v[0])),
+    );
+    let t22_f = fma(t100, t189, fma(t33, t188, fma(t29, t187, t25 * t186)));
+    let t23_f = fma(t218, v[3], fma(t215, v[2], fma(t187, v[1], t188 * v[0])));
+    let t24_f = fma(t116, t173, fma(t53, t172, fma(t50, t171, t47 * t170)));
+    let t25_f = fma(t219, v[3], fma(t216, v[2], fma(t171, v[1], t172 * v[0])));
+    let t26_f = fma(t220, v[3], fma(t217, v[2], fma(t155, v[1], t156 * v[0])));
+    [
+        fma(t156, v[6], fma(t172, v[5], fma(t188, v[4], t17_f))),
+        fma(t155, v[6], fma(t171, v[5], fma(t187, v[4], t18_f))),
+        fma(t217, v[6], fma(t216, v[5], fma(t215, v[4], t19_f))),
+        fma(t220, v[6], fma(t219, v[5], fma(t218, v[4], t21_f))),
+        fma(
+            t222,
             v[6],
-            fma(t265, v[5], fma(fma(t128, t217, fma(t127, t216, t30_f)), v[4], t31_f)),
+            fma(t221, v[5], fma(fma(t102, t191, fma(t101, t190, t22_f)), v[4], t23_f)),
         ),
         fma(
-            t76,
+            t66,
             v[6],
-            fma(fma(t144, t201, fma(t143, t200, t32_f)), v[5], fma(t265, v[4], t33_f)),
+            fma(fma(t118, t175, fma(t117, t174, t24_f)), v[5], fma(t221, v[4], t25_f)),
         ),
         fma(
             fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz),
             v[6],
-            fma(t76, v[5], fma(t266, v[4], t34_f)),
+            fma(t66, v[5], fma(t222, v[4], t26_f)),
         ),
     ]
 }
@@ -3958,7 +3384,6 @@ pub fn state_matrices(
     p: &Params,
     x: &[f64; STATE],
 ) -> ([[f64; STATE]; STATE], [[f64; DOF]; STATE]) {
-    let q1 = x[0];
     let q2 = x[1];
     let q3 = x[2];
     let q4 = x[3];
@@ -3972,181 +3397,181 @@ pub fn state_matrices(
     let dq5 = x[11];
     let dq6 = x[12];
     let dq7 = x[13];
-    let t0 = q1.sin();
-    let t1 = q2.cos();
-    let t2 = q2.sin();
-    let t3 = q3.cos();
-    let t4 = q3.sin();
-    let t5 = q4.cos();
-    let t6 = q4.sin();
-    let t7 = q5.cos();
-    let t8 = q5.sin();
-    let t9 = q6.cos();
-    let t10 = q6.sin();
-    let t11 = q7.cos();
-    let t12 = q7.sin();
-    let t13 = q1.cos();
-    let t14 = -t0;
-    let t15 = t0;
-    let t16 = t1 * t13;
-    let t17 = -t2 * t13;
-    let t18 = t1 * t15;
-    let t19 = -t2 * t15;
-    let t20 = -t2;
-    let t21 = -t1;
-    let t22 = fma(t4, t14, t3 * t16);
-    let t23 = fma(-t4, t16, t3 * t14);
-    let t24 = -t17;
-    let t25 = p.o3y * t17;
-    let t26 = fma(t4, t13, t3 * t18);
-    let t27 = fma(-t4, t18, t3 * t13);
-    let t28 = -t19;
-    let t29 = p.o3y * t19;
-    let t30 = t3 * t20;
-    let t31 = -t4 * t20;
-    let t32 = -t21;
-    let t33 = fma(p.o3y, t21, p.o1z);
-    let t34 = fma(t6, t24, t5 * t22);
-    let t35 = fma(-t6, t22, t5 * t24);
-    let t36 = -t23;
-    let t37 = fma(p.o4x, t22, t25);
-    let t38 = fma(t6, t28, t5 * t26);
-    let t39 = fma(-t6, t26, t5 * t28);
-    let t40 = -t27;
-    let t41 = fma(p.o4x, t26, t29);
-    let t42 = fma(t6, t32, t5 * t30);
-    let t43 = fma(-t6, t30, t5 * t32);
-    let t44 = -t31;
-    let t45 = fma(p.o4x, t30, t33);
-    let t46 = fma(-t8, t36, t7 * t34);
-    let t47 = fma(-t7, t36, -t8 * t34);
-    let t48 = fma(p.o5y, t35, fma(p.o5x, t34, t37));
-    let t49 = fma(-t8, t40, t7 * t38);
-    let t50 = fma(-t7, t40, -t8 * t38);
-    let t51 = fma(p.o5y, t39, fma(p.o5x, t38, t41));
-    let t52 = fma(-t8, t44, t7 * t42);
-    let t53 = fma(-t7, t44, -t8 * t42);
-    let t54 = fma(p.o5y, t43, fma(p.o5x, t42, t45));
-    let t55 = fma(t10, t35, t9 * t46);
-    let t56 = fma(-t10, t46, t9 * t35);
-    let t57 = -t47;
-    let t58 = fma(t10, t39, t9 * t49);
-    let t59 = fma(-t10, t49, t9 * t39);
-    let t60 = -t50;
-    let t61 = fma(t10, t43, t9 * t52);
-    let t62 = fma(-t10, t52, t9 * t43);
-    let t63 = -t53;
-    let t64 = fma(t12, t57, t11 * t55);
-    let t65 = fma(-t12, t55, t11 * t57);
-    let t66 = -t56;
-    let t67 = fma(p.o7x, t55, t48);
-    let t68 = fma(t12, t60, t11 * t58);
-    let t69 = fma(-t12, t58, t11 * t60);
-    let t70 = -t59;
-    let t71 = fma(p.o7x, t58, t51);
-    let t72 = fma(t12, t63, t11 * t61);
-    let t73 = fma(-t12, t61, t11 * t63);
-    let t74 = -t62;
-    let t75 = fma(p.o7x, t61, t54);
-    let t76 = fma(p.c1y, t14, p.c1x * t13);
-    let t77 = fma(p.c1y, t13, p.c1x * t15);
-    let t78 = p.o1z + p.c1z;
-    let t79 = -p.o1z * t13;
-    let t80 = p.o1z * t14;
-    let t81 = dq2 * t14;
-    let t82 = dq2 * t13;
-    let t83 = dq2 * t79;
-    let t84 = dq2 * t80;
-    let t85 = -dq1 * t13;
-    let t86 = dq1 * t14;
-    let t87 = fma(-t14, t82, t13 * t81);
-    let t88 = -dq1 * t80;
-    let t89 = dq1 * t79;
-    let t90 = fma(-t14, t84, fma(t13, t83, fma(-t79, t82, t80 * t81)));
-    let t91 = fma(p.c2z, t14, fma(p.c2y, t17, p.c2x * t16));
-    let t92 = fma(p.c2z, t13, fma(p.c2y, t19, p.c2x * t18));
-    let t93 = fma(p.c2y, t21, fma(p.c2x, t20, p.o1z));
-    let t94 = fma(p.i2xz, t14, fma(p.i2xy, t17, p.i2xx * t16));
-    let t95 = fma(p.i2yz, t14, fma(p.i2yy, t17, p.i2xy * t16));
-    let t96 = fma(p.i2zz, t14, fma(p.i2yz, t17, p.i2xz * t16));
-    let t97 = fma(p.i2xz, t13, fma(p.i2xy, t19, p.i2xx * t18));
-    let t98 = fma(p.i2yz, t13, fma(p.i2yy, t19, p.i2xy * t18));
-    let t99 = fma(t14, t96, fma(t17, t95, t16 * t94));
-    let t100 = fma(t13, t96, fma(t19, t95, t18 * t94));
-    let t101 = fma(t21, t95, t20 * t94);
-    let t102 = fma(
-        t13,
-        fma(p.i2zz, t13, fma(p.i2yz, t19, p.i2xz * t18)),
-        fma(t19, t98, t18 * t97),
-    );
-    let t103 = fma(t21, t98, t20 * t97);
+    let t0 = q2.cos();
+    let t1 = q3.cos();
+    let t2 = q3.sin();
+    let t3 = q4.cos();
+    let t4 = q4.sin();
+    let t5 = q5.cos();
+    let t6 = q5.sin();
+    let t7 = q6.cos();
+    let t8 = q6.sin();
+    let t9 = q7.cos();
+    let t10 = q7.sin();
+    let t11 = t0;
+    let t12 = -q2.sin();
+    let t13 = -t0;
+    let t14 = t1 * t11;
+    let t15 = -t2 * t11;
+    let t16 = -t12;
+    let t17 = p.o3y * t12;
+    let t18 = t2;
+    let t19 = t1;
+    let t20 = t1 * t12;
+    let t21 = -t2 * t12;
+    let t22 = -t13;
+    let t23 = p.o3y * t13;
+    let t24 = fma(t4, t16, t3 * t14);
+    let t25 = fma(-t4, t14, t3 * t16);
+    let t26 = -t15;
+    let t27 = fma(p.o4x, t14, t17);
+    let t28 = t3 * t18;
+    let t29 = -t4 * t18;
+    let t30 = -t19;
+    let t31 = p.o4x * t18;
+    let t32 = fma(t4, t22, t3 * t20);
+    let t33 = fma(-t4, t20, t3 * t22);
+    let t34 = -t21;
+    let t35 = fma(p.o4x, t20, t23);
+    let t36 = fma(-t6, t26, t5 * t24);
+    let t37 = fma(-t5, t26, -t6 * t24);
+    let t38 = fma(p.o5y, t25, fma(p.o5x, t24, t27));
+    let t39 = fma(-t6, t30, t5 * t28);
+    let t40 = fma(-t5, t30, -t6 * t28);
+    let t41 = fma(p.o5y, t29, fma(p.o5x, t28, t31));
+    let t42 = fma(-t6, t34, t5 * t32);
+    let t43 = fma(-t5, t34, -t6 * t32);
+    let t44 = fma(p.o5y, t33, fma(p.o5x, t32, t35));
+    let t45 = fma(t8, t25, t7 * t36);
+    let t46 = fma(-t8, t36, t7 * t25);
+    let t47 = -t37;
+    let t48 = fma(t8, t29, t7 * t39);
+    let t49 = fma(-t8, t39, t7 * t29);
+    let t50 = -t40;
+    let t51 = fma(t8, t33, t7 * t42);
+    let t52 = fma(-t8, t42, t7 * t33);
+    let t53 = -t43;
+    let t54 = fma(t10, t47, t9 * t45);
+    let t55 = fma(-t10, t45, t9 * t47);
+    let t56 = -t46;
+    let t57 = fma(p.o7x, t45, t38);
+    let t58 = fma(t10, t50, t9 * t48);
+    let t59 = fma(-t10, t48, t9 * t50);
+    let t60 = -t49;
+    let t61 = fma(p.o7x, t48, t41);
+    let t62 = fma(t10, t53, t9 * t51);
+    let t63 = fma(-t10, t51, t9 * t53);
+    let t64 = -t52;
+    let t65 = fma(p.o7x, t51, t44);
+    let t66 = -dq1;
+    let t67 = fma(p.c2y, t12, p.c2x * t11);
+    let t68 = fma(p.c2y, t13, p.c2x * t12);
+    let t69 = p.i2xy * t12;
+    let t70 = fma(p.i2yz, t12, p.i2xz * t11);
+    let t71 = fma(t13, fma(p.i2yy, t12, p.i2xy * t11), t12 * fma(p.i2xx, t11, t69));
+    let t72 = p.m2 * t67;
+    let t73 = p.m2 * p.c2z;
+    let t74 = p.m2 * fma(t68, t68, fma(t67, t67, p.c2z * p.c2z));
+    let t75 = fma(-p.c2z, t72, t70);
+    let t76 = fma(-t68, t72, t71);
+    let t77 = dq1 * t67;
+    let t78 = -dq2 * t67;
+    let t79 = p.m2 * t77;
+    let t80 = p.m2 * t78;
+    let t81 = p.m2 * fma(t68, t78, fma(p.c2z, t77, t67 * fma(-dq1, p.c2z, dq2 * t68)));
+    let t82 = fma(-t17, t22, t16 * t23);
+    let t83 = dq3 * t16;
+    let t84 = fma(dq3, t22, dq1);
+    let t85 = dq3 * t82;
+    let t86 = dq2 * t22;
+    let t87 = fma(-t22, t83, t16 * t84);
+    let t88 = -dq2 * t16;
+    let t89 = fma(-t82, t84, t22 * t85);
+    let t90 = fma(-t16, t85, t82 * t83);
+    let t91 = fma(p.c3z, t16, fma(p.c3y, t15, fma(p.c3x, t14, t17)));
+    let t92 = fma(p.c3y, t19, p.c3x * t18);
+    let t93 = fma(p.c3z, t22, fma(p.c3y, t21, fma(p.c3x, t20, t23)));
+    let t94 = fma(p.i3xz, t16, fma(p.i3xy, t15, p.i3xx * t14));
+    let t95 = fma(p.i3yz, t16, fma(p.i3yy, t15, p.i3xy * t14));
+    let t96 = fma(p.i3zz, t16, fma(p.i3yz, t15, p.i3xz * t14));
+    let t97 = fma(p.i3xy, t19, p.i3xx * t18);
+    let t98 = fma(p.i3yy, t19, p.i3xy * t18);
+    let t99 = fma(t16, t96, fma(t15, t95, t14 * t94));
+    let t100 = fma(t19, t95, t18 * t94);
+    let t101 = fma(t22, t96, fma(t21, t95, t20 * t94));
+    let t102 = fma(t19, t98, t18 * t97);
+    let t103 = fma(t22, fma(p.i3yz, t19, p.i3xz * t18), fma(t21, t98, t20 * t97));
     let t104 = fma(
-        t21,
-        fma(p.i2yy, t21, p.i2xy * t20),
-        t20 * fma(p.i2xy, t21, p.i2xx * t20),
+        t22,
+        fma(p.i3zz, t22, fma(p.i3yz, t21, p.i3xz * t20)),
+        fma(
+            t21,
+            fma(p.i3yz, t22, fma(p.i3yy, t21, p.i3xy * t20)),
+            t20 * fma(p.i3xz, t22, fma(p.i3xy, t21, p.i3xx * t20)),
+        ),
     );
-    let t105 = p.m2 * t91;
-    let t106 = p.m2 * t92;
-    let t107 = p.m2 * t93;
-    let t108 = p.m2 * fma(t93, t93, fma(t92, t92, t91 * t91));
+    let t105 = p.m3 * t91;
+    let t106 = p.m3 * t92;
+    let t107 = p.m3 * t93;
+    let t108 = p.m3 * fma(t93, t93, fma(t92, t92, t91 * t91));
     let t109 = fma(-t91, t105, t99) + t108;
     let t110 = fma(-t92, t105, t100);
     let t111 = fma(-t93, t105, t101);
     let t112 = fma(-t92, t106, t102 + t108);
     let t113 = fma(-t93, t106, t103);
     let t114 = fma(-t93, t107, t104 + t108);
-    let t115 = fma(-dq1, t92, fma(t82, t93, t83));
-    let t116 = fma(-t81, t93, fma(dq1, t91, t84));
-    let t117 = fma(-t82, t91, t81 * t92);
-    let t118 = t82 * t101;
-    let t119 = dq1 * t100;
-    let t120 = t81 * t103;
-    let t121 = p.m2 * t115;
-    let t122 = p.m2 * t116;
-    let t123 = p.m2 * t117;
-    let t124 = p.m2 * fma(t93, t117, fma(t92, t116, t91 * t115));
-    let t125 = fma(-t28, t33, t29 * t32);
-    let t126 = fma(-t25, t32, t24 * t33);
-    let t127 = fma(-t24, t29, t25 * t28);
-    let t128 = fma(dq3, t24, t81);
-    let t129 = fma(dq3, t28, t82);
-    let t130 = fma(dq3, t32, dq1);
-    let t131 = fma(dq3, t125, t83);
-    let t132 = fma(dq3, t126, t84);
-    let t133 = dq3 * t127;
-    let t134 = fma(-t28, t130, t32 * t129);
-    let t135 = fma(-t32, t128, t24 * t130);
-    let t136 = fma(-t24, t129, t28 * t128);
-    let t137 = fma(-t28, t133, fma(t32, t132, fma(-t126, t130, t127 * t129)));
-    let t138 = fma(-t32, t131, fma(t24, t133, fma(-t127, t128, t125 * t130)));
-    let t139 = fma(-t24, t132, fma(t28, t131, fma(-t125, t129, t126 * t128)));
-    let t140 = fma(p.c3z, t24, fma(p.c3y, t23, fma(p.c3x, t22, t25)));
-    let t141 = fma(p.c3z, t28, fma(p.c3y, t27, fma(p.c3x, t26, t29)));
-    let t142 = fma(p.c3z, t32, fma(p.c3y, t31, fma(p.c3x, t30, t33)));
-    let t143 = fma(p.i3xz, t24, fma(p.i3xy, t23, p.i3xx * t22));
-    let t144 = fma(p.i3yz, t24, fma(p.i3yy, t23, p.i3xy * t22));
-    let t145 = fma(p.i3zz, t24, fma(p.i3yz, t23, p.i3xz * t22));
-    let t146 = fma(p.i3xz, t28, fma(p.i3xy, t27, p.i3xx * t26));
-    let t147 = fma(p.i3yz, t28, fma(p.i3yy, t27, p.i3xy * t26));
-    let t148 = fma(p.i3zz, t28, fma(p.i3yz, t27, p.i3xz * t26));
-    let t149 = fma(t24, t145, fma(t23, t144, t22 * t143));
-    let t150 = fma(t28, t145, fma(t27, t144, t26 * t143));
-    let t151 = fma(t32, t145, fma(t31, t144, t30 * t143));
-    let t152 = fma(t28, t148, fma(t27, t147, t26 * t146));
-    let t153 = fma(t32, t148, fma(t31, t147, t30 * t146));
+    let t115 = fma(-t84, t92, dq2 * t93);
+    let t116 = fma(-t83, t93, fma(t84, t91, t85));
+    let t117 = fma(-dq2, t91, t83 * t92);
+    let t118 = dq2 * t101;
+    let t119 = t84 * t100;
+    let t120 = t83 * t103;
+    let t121 = p.m3 * t115;
+    let t122 = p.m3 * t116;
+    let t123 = p.m3 * t117;
+    let t124 = p.m3 * fma(t93, t117, fma(t92, t116, t91 * t115));
+    let t125 = fma(-t30, t35, t31 * t34);
+    let t126 = fma(-t27, t34, t26 * t35);
+    let t127 = fma(-t26, t31, t27 * t30);
+    let t128 = fma(dq4, t26, t83);
+    let t129 = fma(dq4, t30, dq2);
+    let t130 = fma(dq4, t34, t84);
+    let t131 = dq4 * t125;
+    let t132 = fma(dq4, t126, t85);
+    let t133 = dq4 * t127;
+    let t134 = fma(-t30, t130, t34 * t129);
+    let t135 = fma(-t34, t128, t26 * t130);
+    let t136 = fma(-t26, t129, t30 * t128);
+    let t137 = fma(-t30, t133, fma(t34, t132, fma(-t126, t130, t127 * t129)));
+    let t138 = fma(-t34, t131, fma(t26, t133, fma(-t127, t128, t125 * t130)));
+    let t139 = fma(-t26, t132, fma(t30, t131, fma(-t125, t129, t126 * t128)));
+    let t140 = fma(p.c4z, t26, fma(p.c4y, t25, fma(p.c4x, t24, t27)));
+    let t141 = fma(p.c4z, t30, fma(p.c4y, t29, fma(p.c4x, t28, t31)));
+    let t142 = fma(p.c4z, t34, fma(p.c4y, t33, fma(p.c4x, t32, t35)));
+    let t143 = fma(p.i4xz, t26, fma(p.i4xy, t25, p.i4xx * t24));
+    let t144 = fma(p.i4yz, t26, fma(p.i4yy, t25, p.i4xy * t24));
+    let t145 = fma(p.i4zz, t26, fma(p.i4yz, t25, p.i4xz * t24));
+    let t146 = fma(p.i4xz, t30, fma(p.i4xy, t29, p.i4xx * t28));
+    let t147 = fma(p.i4yz, t30, fma(p.i4yy, t29, p.i4xy * t28));
+    let t148 = fma(p.i4zz, t30, fma(p.i4yz, t29, p.i4xz * t28));
+    let t149 = fma(t26, t145, fma(t25, t144, t24 * t143));
+    let t150 = fma(t30, t145, fma(t29, t144, t28 * t143));
+    let t151 = fma(t34, t145, fma(t33, t144, t32 * t143));
+    let t152 = fma(t30, t148, fma(t29, t147, t28 * t146));
+    let t153 = fma(t34, t148, fma(t33, t147, t32 * t146));
     let t154 = fma(
-        t32,
-        fma(p.i3zz, t32, fma(p.i3yz, t31, p.i3xz * t30)),
+        t34,
+        fma(p.i4zz, t34, fma(p.i4yz, t33, p.i4xz * t32)),
         fma(
-            t31,
-            fma(p.i3yz, t32, fma(p.i3yy, t31, p.i3xy * t30)),
-            t30 * fma(p.i3xz, t32, fma(p.i3xy, t31, p.i3xx * t30)),
+            t33,
+            fma(p.i4yz, t34, fma(p.i4yy, t33, p.i4xy * t32)),
+            t32 * fma(p.i4xz, t34, fma(p.i4xy, t33, p.i4xx * t32)),
         ),
     );
-    let t155 = p.m3 * t140;
-    let t156 = p.m3 * t141;
-    let t157 = p.m3 * t142;
-    let t158 = p.m3 * fma(t142, t142, fma(t141, t141, t140 * t140));
+    let t155 = p.m4 * t140;
+    let t156 = p.m4 * t141;
+    let t157 = p.m4 * t142;
+    let t158 = p.m4 * fma(t142, t142, fma(t141, t141, t140 * t140));
     let t159 = fma(-t140, t155, t149) + t158;
     let t160 = fma(-t141, t155, t150);
     let t161 = fma(-t142, t155, t151);
@@ -4159,52 +3584,52 @@ pub fn state_matrices(
     let t168 = t129 * t151;
     let t169 = t130 * t150;
     let t170 = t128 * t153;
-    let t171 = p.m3 * t165;
-    let t172 = p.m3 * t166;
-    let t173 = p.m3 * t167;
-    let t174 = p.m3 * fma(t142, t167, fma(t141, t166, t140 * t165));
-    let t175 = fma(-t40, t45, t41 * t44);
-    let t176 = fma(-t37, t44, t36 * t45);
-    let t177 = fma(-t36, t41, t37 * t40);
-    let t178 = fma(dq4, t36, t128);
-    let t179 = fma(dq4, t40, t129);
-    let t180 = fma(dq4, t44, t130);
-    let t181 = fma(dq4, t175, t131);
-    let t182 = fma(dq4, t176, t132);
-    let t183 = fma(dq4, t177, t133);
-    let t184 = fma(-t40, t180, t44 * t179);
-    let t185 = fma(-t44, t178, t36 * t180);
-    let t186 = fma(-t36, t179, t40 * t178);
-    let t187 = fma(-t40, t183, fma(t44, t182, fma(-t176, t180, t177 * t179)));
-    let t188 = fma(-t44, t181, fma(t36, t183, fma(-t177, t178, t175 * t180)));
-    let t189 = fma(-t36, t182, fma(t40, t181, fma(-t175, t179, t176 * t178)));
-    let t190 = fma(p.c4z, t36, fma(p.c4y, t35, fma(p.c4x, t34, t37)));
-    let t191 = fma(p.c4z, t40, fma(p.c4y, t39, fma(p.c4x, t38, t41)));
-    let t192 = fma(p.c4z, t44, fma(p.c4y, t43, fma(p.c4x, t42, t45)));
-    let t193 = fma(p.i4xz, t36, fma(p.i4xy, t35, p.i4xx * t34));
-    let t194 = fma(p.i4yz, t36, fma(p.i4yy, t35, p.i4xy * t34));
-    let t195 = fma(p.i4zz, t36, fma(p.i4yz, t35, p.i4xz * t34));
-    let t196 = fma(p.i4xz, t40, fma(p.i4xy, t39, p.i4xx * t38));
-    let t197 = fma(p.i4yz, t40, fma(p.i4yy, t39, p.i4xy * t38));
-    let t198 = fma(p.i4zz, t40, fma(p.i4yz, t39, p.i4xz * t38));
-    let t199 = fma(t36, t195, fma(t35, t194, t34 * t193));
-    let t200 = fma(t40, t195, fma(t39, t194, t38 * t193));
-    let t201 = fma(t44, t195, fma(t43, t194, t42 * t193));
-    let t202 = fma(t40, t198, fma(t39, t197, t38 * t196));
-    let t203 = fma(t44, t198, fma(t43, t197, t42 * t196));
+    let t171 = p.m4 * t165;
+    let t172 = p.m4 * t166;
+    let t173 = p.m4 * t167;
+    let t174 = p.m4 * fma(t142, t167, fma(t141, t166, t140 * t165));
+    let t175 = fma(-t29, t44, t33 * t41);
+    let t176 = fma(-t33, t38, t25 * t44);
+    let t177 = fma(-t25, t41, t29 * t38);
+    let t178 = fma(dq5, t25, t128);
+    let t179 = fma(dq5, t29, t129);
+    let t180 = fma(dq5, t33, t130);
+    let t181 = fma(dq5, t175, t131);
+    let t182 = fma(dq5, t176, t132);
+    let t183 = fma(dq5, t177, t133);
+    let t184 = fma(-t29, t180, t33 * t179);
+    let t185 = fma(-t33, t178, t25 * t180);
+    let t186 = fma(-t25, t179, t29 * t178);
+    let t187 = fma(-t29, t183, fma(t33, t182, fma(-t176, t180, t177 * t179)));
+    let t188 = fma(-t33, t181, fma(t25, t183, fma(-t177, t178, t175 * t180)));
+    let t189 = fma(-t25, t182, fma(t29, t181, fma(-t175, t179, t176 * t178)));
+    let t190 = fma(p.c5z, t25, fma(p.c5y, t37, fma(p.c5x, t36, t38)));
+    let t191 = fma(p.c5z, t29, fma(p.c5y, t40, fma(p.c5x, t39, t41)));
+    let t192 = fma(p.c5z, t33, fma(p.c5y, t43, fma(p.c5x, t42, t44)));
+    let t193 = fma(p.i5xz, t25, fma(p.i5xy, t37, p.i5xx * t36));
+    let t194 = fma(p.i5yz, t25, fma(p.i5yy, t37, p.i5xy * t36));
+    let t195 = fma(p.i5zz, t25, fma(p.i5yz, t37, p.i5xz * t36));
+    let t196 = fma(p.i5xz, t29, fma(p.i5xy, t40, p.i5xx * t39));
+    let t197 = fma(p.i5yz, t29, fma(p.i5yy, t40, p.i5xy * t39));
+    let t198 = fma(p.i5zz, t29, fma(p.i5yz, t40, p.i5xz * t39));
+    let t199 = fma(t25, t195, fma(t37, t194, t36 * t193));
+    let t200 = fma(t29, t195, fma(t40, t194, t39 * t193));
+    let t201 = fma(t33, t195, fma(t43, t194, t42 * t193));
+    let t202 = fma(t29, t198, fma(t40, t197, t39 * t196));
+    let t203 = fma(t33, t198, fma(t43, t197, t42 * t196));
     let t204 = fma(
-        t44,
-        fma(p.i4zz, t44, fma(p.i4yz, t43, p.i4xz * t42)),
+        t33,
+        fma(p.i5zz, t33, fma(p.i5yz, t43, p.i5xz * t42)),
         fma(
             t43,
-            fma(p.i4yz, t44, fma(p.i4yy, t43, p.i4xy * t42)),
-            t42 * fma(p.i4xz, t44, fma(p.i4xy, t43, p.i4xx * t42)),
+            fma(p.i5yz, t33, fma(p.i5yy, t43, p.i5xy * t42)),
+            t42 * fma(p.i5xz, t33, fma(p.i5xy, t43, p.i5xx * t42)),
         ),
     );
-    let t205 = p.m4 * t190;
-    let t206 = p.m4 * t191;
-    let t207 = p.m4 * t192;
-    let t208 = p.m4 * fma(t192, t192, fma(t191, t191, t190 * t190));
+    let t205 = p.m5 * t190;
+    let t206 = p.m5 * t191;
+    let t207 = p.m5 * t192;
+    let t208 = p.m5 * fma(t192, t192, fma(t191, t191, t190 * t190));
     let t209 = fma(-t190, t205, t199) + t208;
     let t210 = fma(-t191, t205, t200);
     let t211 = fma(-t192, t205, t201);
@@ -4217,52 +3642,52 @@ pub fn state_matrices(
     let t218 = t179 * t201;
     let t219 = t180 * t200;
     let t220 = t178 * t203;
-    let t221 = p.m4 * t215;
-    let t222 = p.m4 * t216;
-    let t223 = p.m4 * t217;
-    let t224 = p.m4 * fma(t192, t217, fma(t191, t216, t190 * t215));
-    let t225 = fma(-t39, t54, t43 * t51);
-    let t226 = fma(-t43, t48, t35 * t54);
-    let t227 = fma(-t35, t51, t39 * t48);
-    let t228 = fma(dq5, t35, t178);
-    let t229 = fma(dq5, t39, t179);
-    let t230 = fma(dq5, t43, t180);
-    let t231 = fma(dq5, t225, t181);
-    let t232 = fma(dq5, t226, t182);
-    let t233 = fma(dq5, t227, t183);
-    let t234 = fma(-t39, t230, t43 * t229);
-    let t235 = fma(-t43, t228, t35 * t230);
-    let t236 = fma(-t35, t229, t39 * t228);
-    let t237 = fma(-t39, t233, fma(t43, t232, fma(-t226, t230, t227 * t229)));
-    let t238 = fma(-t43, t231, fma(t35, t233, fma(-t227, t228, t225 * t230)));
-    let t239 = fma(-t35, t232, fma(t39, t231, fma(-t225, t229, t226 * t228)));
-    let t240 = fma(p.c5z, t35, fma(p.c5y, t47, fma(p.c5x, t46, t48)));
-    let t241 = fma(p.c5z, t39, fma(p.c5y, t50, fma(p.c5x, t49, t51)));
-    let t242 = fma(p.c5z, t43, fma(p.c5y, t53, fma(p.c5x, t52, t54)));
-    let t243 = fma(p.i5xz, t35, fma(p.i5xy, t47, p.i5xx * t46));
-    let t244 = fma(p.i5yz, t35, fma(p.i5yy, t47, p.i5xy * t46));
-    let t245 = fma(p.i5zz, t35, fma(p.i5yz, t47, p.i5xz * t46));
-    let t246 = fma(p.i5xz, t39, fma(p.i5xy, t50, p.i5xx * t49));
-    let t247 = fma(p.i5yz, t39, fma(p.i5yy, t50, p.i5xy * t49));
-    let t248 = fma(p.i5zz, t39, fma(p.i5yz, t50, p.i5xz * t49));
-    let t249 = fma(t35, t245, fma(t47, t244, t46 * t243));
-    let t250 = fma(t39, t245, fma(t50, t244, t49 * t243));
-    let t251 = fma(t43, t245, fma(t53, t244, t52 * t243));
-    let t252 = fma(t39, t248, fma(t50, t247, t49 * t246));
-    let t253 = fma(t43, t248, fma(t53, t247, t52 * t246));
+    let t221 = p.m5 * t215;
+    let t222 = p.m5 * t216;
+    let t223 = p.m5 * t217;
+    let t224 = p.m5 * fma(t192, t217, fma(t191, t216, t190 * t215));
+    let t225 = fma(-t44, t50, t41 * t53);
+    let t226 = fma(-t38, t53, t44 * t47);
+    let t227 = fma(-t41, t47, t38 * t50);
+    let t228 = fma(dq6, t47, t178);
+    let t229 = fma(dq6, t50, t179);
+    let t230 = fma(dq6, t53, t180);
+    let t231 = fma(dq6, t225, t181);
+    let t232 = fma(dq6, t226, t182);
+    let t233 = fma(dq6, t227, t183);
+    let t234 = fma(-t50, t230, t53 * t229);
+    let t235 = fma(-t53, t228, t47 * t230);
+    let t236 = fma(-t47, t229, t50 * t228);
+    let t237 = fma(-t50, t233, fma(t53, t232, fma(-t226, t230, t227 * t229)));
+    let t238 = fma(-t53, t231, fma(t47, t233, fma(-t227, t228, t225 * t230)));
+    let t239 = fma(-t47, t232, fma(t50, t231, fma(-t225, t229, t226 * t228)));
+    let t240 = fma(p.c6z, t47, fma(p.c6y, t46, fma(p.c6x, t45, t38)));
+    let t241 = fma(p.c6z, t50, fma(p.c6y, t49, fma(p.c6x, t48, t41)));
+    let t242 = fma(p.c6z, t53, fma(p.c6y, t52, fma(p.c6x, t51, t44)));
+    let t243 = fma(p.i6xz, t47, fma(p.i6xy, t46, p.i6xx * t45));
+    let t244 = fma(p.i6yz, t47, fma(p.i6yy, t46, p.i6xy * t45));
+    let t245 = fma(p.i6zz, t47, fma(p.i6yz, t46, p.i6xz * t45));
+    let t246 = fma(p.i6xz, t50, fma(p.i6xy, t49, p.i6xx * t48));
+    let t247 = fma(p.i6yz, t50, fma(p.i6yy, t49, p.i6xy * t48));
+    let t248 = fma(p.i6zz, t50, fma(p.i6yz, t49, p.i6xz * t48));
+    let t249 = fma(t47, t245, fma(t46, t244, t45 * t243));
+    let t250 = fma(t50, t245, fma(t49, t244, t48 * t243));
+    let t251 = fma(t53, t245, fma(t52, t244, t51 * t243));
+    let t252 = fma(t50, t248, fma(t49, t247, t48 * t246));
+    let t253 = fma(t53, t248, fma(t52, t247, t51 * t246));
     let t254 = fma(
-        t43,
-        fma(p.i5zz, t43, fma(p.i5yz, t53, p.i5xz * t52)),
+        t53,
+        fma(p.i6zz, t53, fma(p.i6yz, t52, p.i6xz * t51)),
         fma(
-            t53,
-            fma(p.i5yz, t43, fma(p.i5yy, t53, p.i5xy * t52)),
-            t52 * fma(p.i5xz, t43, fma(p.i5xy, t53, p.i5xx * t52)),
+            t52,
+            fma(p.i6yz, t53, fma(p.i6yy, t52, p.i6xy * t51)),
+            t51 * fma(p.i6xz, t53, fma(p.i6xy, t52, p.i6xx * t51)),
         ),
     );
-    let t255 = p.m5 * t240;
-    let t256 = p.m5 * t241;
-    let t257 = p.m5 * t242;
-    let t258 = p.m5 * fma(t242, t242, fma(t241, t241, t240 * t240));
+    let t255 = p.m6 * t240;
+    let t256 = p.m6 * t241;
+    let t257 = p.m6 * t242;
+    let t258 = p.m6 * fma(t242, t242, fma(t241, t241, t240 * t240));
     let t259 = fma(-t240, t255, t249) + t258;
     let t260 = fma(-t241, t255, t250);
     let t261 = fma(-t242, t255, t251);
@@ -4275,52 +3700,52 @@ pub fn state_matrices(
     let t268 = t229 * t251;
     let t269 = t230 * t250;
     let t270 = t228 * t253;
-    let t271 = p.m5 * t265;
-    let t272 = p.m5 * t266;
-    let t273 = p.m5 * t267;
-    let t274 = p.m5 * fma(t242, t267, fma(t241, t266, t240 * t265));
-    let t275 = fma(-t54, t60, t51 * t63);
-    let t276 = fma(-t48, t63, t54 * t57);
-    let t277 = fma(-t51, t57, t48 * t60);
-    let t278 = fma(dq6, t57, t228);
-    let t279 = fma(dq6, t60, t229);
-    let t280 = fma(dq6, t63, t230);
-    let t281 = fma(dq6, t275, t231);
-    let t282 = fma(dq6, t276, t232);
-    let t283 = fma(dq6, t277, t233);
-    let t284 = fma(-t60, t280, t63 * t279);
-    let t285 = fma(-t63, t278, t57 * t280);
-    let t286 = fma(-t57, t279, t60 * t278);
-    let t287 = fma(-t60, t283, fma(t63, t282, fma(-t276, t280, t277 * t279)));
-    let t288 = fma(-t63, t281, fma(t57, t283, fma(-t277, t278, t275 * t280)));
-    let t289 = fma(-t57, t282, fma(t60, t281, fma(-t275, t279, t276 * t278)));
-    let t290 = fma(p.c6z, t57, fma(p.c6y, t56, fma(p.c6x, t55, t48)));
-    let t291 = fma(p.c6z, t60, fma(p.c6y, t59, fma(p.c6x, t58, t51)));
-    let t292 = fma(p.c6z, t63, fma(p.c6y, t62, fma(p.c6x, t61, t54)));
-    let t293 = fma(p.i6xz, t57, fma(p.i6xy, t56, p.i6xx * t55));
-    let t294 = fma(p.i6yz, t57, fma(p.i6yy, t56, p.i6xy * t55));
-    let t295 = fma(p.i6zz, t57, fma(p.i6yz, t56, p.i6xz * t55));
-    let t296 = fma(p.i6xz, t60, fma(p.i6xy, t59, p.i6xx * t58));
-    let t297 = fma(p.i6yz, t60, fma(p.i6yy, t59, p.i6xy * t58));
-    let t298 = fma(p.i6zz, t60, fma(p.i6yz, t59, p.i6xz * t58));
-    let t299 = fma(t57, t295, fma(t56, t294, t55 * t293));
+    let t271 = p.m6 * t265;
+    let t272 = p.m6 * t266;
+    let t273 = p.m6 * t267;
+    let t274 = p.m6 * fma(t242, t267, fma(t241, t266, t240 * t265));
+    let t275 = fma(-t60, t65, t61 * t64);
+    let t276 = fma(-t57, t64, t56 * t65);
+    let t277 = fma(-t56, t61, t57 * t60);
+    let t278 = fma(dq7, t56, t228);
+    let t279 = fma(dq7, t60, t229);
+    let t280 = fma(dq7, t64, t230);
+    let t281 = fma(dq7, t275, t231);
+    let t282 = fma(dq7, t276, t232);
+    let t283 = fma(dq7, t277, t233);
+    let t284 = fma(-t60, t280, t64 * t279);
+    let t285 = fma(-t64, t278, t56 * t280);
+    let t286 = fma(-t56, t279, t60 * t278);
+    let t287 = fma(-t60, t283, fma(t64, t282, fma(-t276, t280, t277 * t279)));
+    let t288 = fma(-t64, t281, fma(t56, t283, fma(-t277, t278, t275 * t280)));
+    let t289 = fma(-t56, t282, fma(t60, t281, fma(-t275, t279, t276 * t278)));
+    let t290 = fma(p.c7z, t56, fma(p.c7y, t55, fma(p.c7x, t54, t57)));
+    let t291 = fma(p.c7z, t60, fma(p.c7y, t59, fma(p.c7x, t58, t61)));
+    let t292 = fma(p.c7z, t64, fma(p.c7y, t63, fma(p.c7x, t62, t65)));
+    let t293 = fma(p.i7xz, t56, fma(p.i7xy, t55, p.i7xx * t54));
+    let t294 = fma(p.i7yz, t56, fma(p.i7yy, t55, p.i7xy * t54));
+    let t295 = fma(p.i7zz, t56, fma(p.i7yz, t55, p.i7xz * t54));
+    let t296 = fma(p.i7xz, t60, fma(p.i7xy, t59, p.i7xx * t58));
+    let t297 = fma(p.i7yz, t60, fma(p.i7yy, t59, p.i7xy * t58));
+    let t298 = fma(p.i7zz, t60, fma(p.i7yz, t59, p.i7xz * t58));
+    let t299 = fma(t56, t295, fma(t55, t294, t54 * t293));
     let t300 = fma(t60, t295, fma(t59, t294, t58 * t293));
-    let t301 = fma(t63, t295, fma(t62, t294, t61 * t293));
+    let t301 = fma(t64, t295, fma(t63, t294, t62 * t293));
     let t302 = fma(t60, t298, fma(t59, t297, t58 * t296));
-    let t303 = fma(t63, t298, fma(t62, t297, t61 * t296));
+    let t303 = fma(t64, t298, fma(t63, t297, t62 * t296));
     let t304 = fma(
-        t63,
-        fma(p.i6zz, t63, fma(p.i6yz, t62, p.i6xz * t61)),
+        t64,
+        fma(p.i7zz, t64, fma(p.i7yz, t63, p.i7xz * t62)),
         fma(
-            t62,
-            fma(p.i6yz, t63, fma(p.i6yy, t62, p.i6xy * t61)),
-            t61 * fma(p.i6xz, t63, fma(p.i6xy, t62, p.i6xx * t61)),
+            t63,
+            fma(p.i7yz, t64, fma(p.i7yy, t63, p.i7xy * t62)),
+            t62 * fma(p.i7xz, t64, fma(p.i7xy, t63, p.i7xx * t62)),
         ),
     );
-    let t305 = p.m6 * t290;
-    let t306 = p.m6 * t291;
-    let t307 = p.m6 * t292;
-    let t308 = p.m6 * fma(t292, t292, fma(t291, t291, t290 * t290));
+    let t305 = p.m7 * t290;
+    let t306 = p.m7 * t291;
+    let t307 = p.m7 * t292;
+    let t308 = p.m7 * fma(t292, t292, fma(t291, t291, t290 * t290));
     let t309 = fma(-t290, t305, t299) + t308;
     let t310 = fma(-t291, t305, t300);
     let t311 = fma(-t292, t305, t301);
@@ -4333,1142 +3758,962 @@ pub fn state_matrices(
     let t318 = t279 * t301;
     let t319 = t280 * t300;
     let t320 = t278 * t303;
-    let t321 = p.m6 * t315;
-    let t322 = p.m6 * t316;
-    let t323 = p.m6 * t317;
-    let t324 = p.m6 * fma(t292, t317, fma(t291, t316, t290 * t315));
-    let t325 = fma(-t70, t75, t71 * t74);
-    let t326 = fma(-t67, t74, t66 * t75);
-    let t327 = fma(-t66, t71, t67 * t70);
-    let t328 = fma(dq7, t66, t278);
-    let t329 = fma(dq7, t70, t279);
-    let t330 = fma(dq7, t74, t280);
-    let t331 = fma(dq7, t325, t281);
-    let t332 = fma(dq7, t326, t282);
-    let t333 = fma(dq7, t327, t283);
-    let t334 = fma(-t70, t330, t74 * t329);
-    let t335 = fma(-t74, t328, t66 * t330);
-    let t336 = fma(-t66, t329, t70 * t328);
-    let t337 = fma(-t70, t333, fma(t74, t332, fma(-t326, t330, t327 * t329)));
-    let t338 = fma(-t74, t331, fma(t66, t333, fma(-t327, t328, t325 * t330)));
-    let t339 = fma(-t66, t332, fma(t70, t331, fma(-t325, t329, t326 * t328)));
-    let t340 = fma(p.c7z, t66, fma(p.c7y, t65, fma(p.c7x, t64, t67)));
-    let t341 = fma(p.c7z, t70, fma(p.c7y, t69, fma(p.c7x, t68, t71)));
-    let t342 = fma(p.c7z, t74, fma(p.c7y, t73, fma(p.c7x, t72, t75)));
-    let t343 = fma(p.i7xz, t66, fma(p.i7xy, t65, p.i7xx * t64));
-    let t344 = fma(p.i7yz, t66, fma(p.i7yy, t65, p.i7xy * t64));
-    let t345 = fma(p.i7zz, t66, fma(p.i7yz, t65, p.i7xz * t64));
-    let t346 = fma(p.i7xz, t70, fma(p.i7xy, t69, p.i7xx * t68));
-    let t347 = fma(p.i7yz, t70, fma(p.i7yy, t69, p.i7xy * t68));
-    let t348 = fma(p.i7zz, t70, fma(p.i7yz, t69, p.i7xz * t68));
-    let t349 = fma(t66, t345, fma(t65, t344, t64 * t343));
-    let t350 = fma(t70, t345, fma(t69, t344, t68 * t343));
-    let t351 = fma(t74, t345, fma(t73, t344, t72 * t343));
-    let t352 = fma(t70, t348, fma(t69, t347, t68 * t346));
-    let t353 = fma(t74, t348, fma(t73, t347, t72 * t346));
-    let t354 = fma(
-        t74,
-        fma(p.i7zz, t74, fma(p.i7yz, t73, p.i7xz * t72)),
-        fma(
-            t73,
-            fma(p.i7yz, t74, fma(p.i7yy, t73, p.i7xy * t72)),
-            t72 * fma(p.i7xz, t74, fma(p.i7xy, t73, p.i7xx * t72)),
-        ),
-    );
-    let t355 = p.m7 * t340;
-    let t356 = p.m7 * t341;
-    let t357 = p.m7 * t342;
-    let t358 = p.m7 * fma(t342, t342, fma(t341, t341, t340 * t340));
-    let t359 = fma(-t340, t355, t349) + t358;
-    let t360 = fma(-t341, t355, t350);
-    let t361 = fma(-t342, t355, t351);
-    let t362 = fma(-t341, t356, t352 + t358);
-    let t363 = fma(-t342, t356, t353);
-    let t364 = fma(-t342, t357, t354 + t358);
-    let t365 = fma(-t330, t341, fma(t329, t342, t331));
-    let t366 = fma(-t328, t342, fma(t330, t340, t332));
-    let t367 = fma(-t329, t340, fma(t328, t341, t333));
-    let t368 = t329 * t351;
-    let t369 = t330 * t350;
-    let t370 = t328 * t353;
-    let t371 = p.m7 * t365;
-    let t372 = p.m7 * t366;
-    let t373 = p.m7 * t367;
-    let t374 = p.m7 * fma(t342, t367, fma(t341, t366, t340 * t365));
-    let t375 = fma(-2.0 * t340, t371, fma(2.0, t374, fma(-2.0, t369, 2.0 * t368)));
-    let t0_f = fma(-t330, t352, fma(t329, t353, fma(-t328, t351, t330 * t349)));
-    let t376 = fma(-t340, t372, fma(-t341, t371, t0_f));
-    let t1_f = fma(-t330, t353, fma(t329, t354, fma(-t329, t349, t328 * t350)));
-    let t377 = fma(-t340, t373, fma(-t342, t371, t1_f));
-    let t378 = fma(-2.0 * t341, t372, fma(2.0, t374, fma(-2.0, t370, 2.0 * t369)));
-    let t2_f = fma(-t328, t354, fma(t330, t351, fma(-t329, t350, t328 * t352)));
-    let t379 = fma(-t341, t373, fma(-t342, t372, t2_f));
-    let t380 = fma(-2.0 * t342, t373, fma(2.0, t374, fma(-2.0, t368, 2.0 * t370)));
-    let t3_f = fma(t333, t356, fma(t330, t361, fma(t329, t360, t328 * t359)));
-    let t381 = fma(-t332, t357, t3_f);
-    let t4_f = fma(t331, t357, fma(t330, t363, fma(t329, t362, t328 * t360)));
-    let t382 = fma(-t333, t355, t4_f);
-    let t5_f = fma(t332, t355, fma(t330, t364, fma(t329, t363, t328 * t361)));
-    let t383 = fma(-t331, t356, t5_f);
-    let t384 = fma(t329, t357, fma(-t330, t356, p.m7 * t331));
-    let t385 = fma(t330, t355, fma(-t328, t357, p.m7 * t332));
-    let t386 = fma(t328, t356, fma(-t329, t355, p.m7 * t333));
-    let t6_f = fma(t327, t356, fma(t74, t361, fma(t70, t360, t66 * t359)));
-    let t387 = fma(-t326, t357, t6_f);
-    let t7_f = fma(t325, t357, fma(t74, t363, fma(t70, t362, t66 * t360)));
-    let t388 = fma(-t327, t355, t7_f);
-    let t8_f = fma(t326, t355, fma(t74, t364, fma(t70, t363, t66 * t361)));
-    let t389 = fma(-t325, t356, t8_f);
-    let t390 = fma(t70, t357, fma(-t74, t356, p.m7 * t325));
-    let t391 = fma(t74, t355, fma(-t66, t357, p.m7 * t326));
-    let t392 = fma(t66, t356, fma(-t70, t355, p.m7 * t327));
-    let t393 = t66 * t375;
-    let t394 = t70 * t376;
-    let t395 = t74 * t377;
-    let t396 = t66 * t376;
-    let t397 = t70 * t378;
-    let t398 = t74 * t379;
-    let t399 = t66 * t377;
-    let t400 = t70 * t379;
-    let t401 = t74 * t380;
-    let t402 = t327 * t372;
-    let t403 = t326 * t373;
-    let t404 = t325 * t373;
-    let t405 = t327 * t371;
-    let t406 = t326 * t371;
-    let t407 = t325 * t372;
-    let t408 = t74 * t372;
-    let t409 = t70 * t373;
-    let t410 = t66 * t373;
-    let t411 = t74 * t371;
-    let t412 = t70 * t371;
-    let t413 = t66 * t372;
-    let t414 = t70 * t383;
-    let t415 = t74 * t382;
-    let t416 = t74 * t381;
-    let t417 = t66 * t383;
-    let t418 = t66 * t382;
-    let t419 = t70 * t381;
-    let t420 = t326 * t386;
-    let t421 = t327 * t385;
-    let t422 = t327 * t384;
-    let t423 = t325 * t386;
-    let t424 = t325 * t385;
-    let t425 = t326 * t384;
-    let t426 = t70 * t386;
-    let t427 = t74 * t385;
-    let t428 = t74 * t384;
-    let t429 = t66 * t386;
-    let t430 = t66 * t385;
-    let t431 = t70 * t384;
-    let t9_f = fma(t339, t356, fma(t336, t361, fma(t335, t360, t334 * t359)));
-    let t10_f = fma(0.5, t394, fma(0.5, t393, fma(-t338, t357, t9_f)));
-    let t11_f = fma(-0.5, t403, fma(0.5, t402, fma(0.5, t395, t10_f)));
-    let t12_f = fma(0.5, t420, fma(-0.5, t415, fma(0.5, t414, t11_f)));
-    let t432 = fma(-0.5, t421, t12_f);
-    let t13_f = fma(t337, t357, fma(t336, t363, fma(t335, t362, t334 * t360)));
-    let t14_f = fma(0.5, t397, fma(0.5, t396, fma(-t339, t355, t13_f)));
-    let t15_f = fma(-0.5, t405, fma(0.5, t404, fma(0.5, t398, t14_f)));
-    let t16_f = fma(0.5, t422, fma(-0.5, t417, fma(0.5, t416, t15_f)));
-    let t433 = fma(-0.5, t423, t16_f);
-    let t17_f = fma(t338, t355, fma(t336, t364, fma(t335, t363, t334 * t361)));
-    let t18_f = fma(0.5, t400, fma(0.5, t399, fma(-t337, t356, t17_f)));
-    let t19_f = fma(-0.5, t407, fma(0.5, t406, fma(0.5, t401, t18_f)));
-    let t20_f = fma(0.5, t424, fma(-0.5, t419, fma(0.5, t418, t19_f)));
-    let t434 = fma(-0.5, t425, t20_f);
-    let t21_f = fma(-0.5, t408, fma(t335, t357, fma(-t336, t356, p.m7 * t337)));
-    let t435 = fma(-0.5, t427, fma(0.5, t426, fma(0.5, t409, t21_f)));
-    let t22_f = fma(-0.5, t410, fma(t336, t355, fma(-t334, t357, p.m7 * t338)));
-    let t436 = fma(-0.5, t429, fma(0.5, t428, fma(0.5, t411, t22_f)));
-    let t23_f = fma(-0.5, t412, fma(t334, t356, fma(-t335, t355, p.m7 * t339)));
-    let t437 = fma(-0.5, t431, fma(0.5, t430, fma(0.5, t413, t23_f)));
-    let t24_f = fma(0.5, t402, fma(0.5, t395, fma(0.5, t394, 0.5 * t393)));
-    let t25_f = fma(0.5, t415, fma(-0.5, t414, fma(-0.5, t403, t24_f)));
-    let t438 = fma(0.5, t421, fma(-0.5, t420, t25_f));
-    let t26_f = fma(0.5, t404, fma(0.5, t398, fma(0.5, t397, 0.5 * t396)));
-    let t27_f = fma(0.5, t417, fma(-0.5, t416, fma(-0.5, t405, t26_f)));
-    let t439 = fma(0.5, t423, fma(-0.5, t422, t27_f));
-    let t28_f = fma(0.5, t406, fma(0.5, t401, fma(0.5, t400, 0.5 * t399)));
-    let t29_f = fma(0.5, t419, fma(-0.5, t418, fma(-0.5, t407, t28_f)));
-    let t440 = fma(0.5, t425, fma(-0.5, t424, t29_f));
-    let t441 = fma(0.5, t427, fma(-0.5, t426, fma(-0.5, t408, 0.5 * t409)));
-    let t442 = fma(0.5, t429, fma(-0.5, t428, fma(-0.5, t410, 0.5 * t411)));
-    let t443 = fma(0.5, t431, fma(-0.5, t430, fma(-0.5, t412, 0.5 * t413)));
-    let t444 = p.m6 + p.m7;
-    let t445 = t305 + t355;
-    let t446 = t306 + t356;
-    let t447 = t307 + t357;
-    let t448 = t309 + t359;
-    let t449 = t310 + t360;
-    let t450 = t311 + t361;
-    let t451 = t312 + t362;
-    let t452 = t313 + t363;
-    let t453 = t314 + t364;
-    let t454 = t321 + t371;
-    let t455 = t322 + t372;
-    let t456 = t323 + t373;
-    let t457 = fma(-2.0 * t290, t321, fma(2.0, t324, fma(-2.0, t319, 2.0 * t318)))
-        + t375;
-    let t30_f = fma(-t280, t302, fma(t279, t303, fma(-t278, t301, t280 * t299)));
-    let t458 = fma(-t290, t322, fma(-t291, t321, t30_f)) + t376;
-    let t31_f = fma(-t280, t303, fma(t279, t304, fma(-t279, t299, t278 * t300)));
-    let t459 = fma(-t290, t323, fma(-t292, t321, t31_f)) + t377;
-    let t460 = fma(-2.0 * t291, t322, fma(2.0, t324, fma(-2.0, t320, 2.0 * t319)))
-        + t378;
-    let t32_f = fma(-t278, t304, fma(t280, t301, fma(-t279, t300, t278 * t302)));
-    let t461 = fma(-t291, t323, fma(-t292, t322, t32_f)) + t379;
-    let t462 = fma(-2.0 * t292, t323, fma(2.0, t324, fma(-2.0, t318, 2.0 * t320)))
-        + t380;
-    let t33_f = fma(t283, t306, fma(t280, t311, fma(t279, t310, t278 * t309)));
-    let t463 = fma(-t282, t307, t33_f) + t381;
-    let t34_f = fma(t281, t307, fma(t280, t313, fma(t279, t312, t278 * t310)));
-    let t464 = fma(-t283, t305, t34_f) + t382;
-    let t35_f = fma(t282, t305, fma(t280, t314, fma(t279, t313, t278 * t311)));
-    let t465 = fma(-t281, t306, t35_f) + t383;
-    let t466 = fma(t279, t307, fma(-t280, t306, p.m6 * t281)) + t384;
-    let t467 = fma(t280, t305, fma(-t278, t307, p.m6 * t282)) + t385;
-    let t468 = fma(t278, t306, fma(-t279, t305, p.m6 * t283)) + t386;
-    let t36_f = fma(t277, t446, fma(t63, t450, fma(t60, t449, t57 * t448)));
-    let t469 = fma(-t276, t447, t36_f);
-    let t37_f = fma(t275, t447, fma(t63, t452, fma(t60, t451, t57 * t449)));
-    let t470 = fma(-t277, t445, t37_f);
-    let t38_f = fma(t276, t445, fma(t63, t453, fma(t60, t452, t57 * t450)));
-    let t471 = fma(-t275, t446, t38_f);
-    let t472 = fma(t60, t447, fma(-t63, t446, t275 * t444));
-    let t473 = fma(t63, t445, fma(-t57, t447, t276 * t444));
-    let t474 = fma(t57, t446, fma(-t60, t445, t277 * t444));
-    let t475 = t57 * t457;
-    let t476 = t60 * t458;
-    let t477 = t63 * t459;
-    let t478 = t57 * t458;
-    let t479 = t60 * t460;
-    let t480 = t63 * t461;
-    let t481 = t57 * t459;
-    let t482 = t60 * t461;
-    let t483 = t63 * t462;
-    let t484 = t277 * t455;
-    let t485 = t276 * t456;
-    let t486 = t275 * t456;
-    let t487 = t277 * t454;
-    let t488 = t276 * t454;
-    let t489 = t275 * t455;
-    let t490 = t63 * t455;
-    let t491 = t60 * t456;
-    let t492 = t57 * t456;
-    let t493 = t63 * t454;
-    let t494 = t60 * t454;
-    let t495 = t57 * t455;
-    let t496 = t60 * t465;
-    let t497 = t63 * t464;
-    let t498 = t63 * t463;
-    let t499 = t57 * t465;
-    let t500 = t57 * t464;
-    let t501 = t60 * t463;
-    let t502 = t276 * t468;
-    let t503 = t277 * t467;
-    let t504 = t277 * t466;
-    let t505 = t275 * t468;
-    let t506 = t275 * t467;
-    let t507 = t276 * t466;
-    let t508 = t60 * t468;
-    let t509 = t63 * t467;
-    let t510 = t63 * t466;
-    let t511 = t57 * t468;
-    let t512 = t57 * t467;
-    let t513 = t60 * t466;
-    let t39_f = fma(t289, t446, fma(t286, t450, fma(t285, t449, t284 * t448)));
-    let t40_f = fma(0.5, t476, fma(0.5, t475, fma(-t288, t447, t39_f)));
-    let t41_f = fma(-0.5, t485, fma(0.5, t484, fma(0.5, t477, t40_f)));
-    let t42_f = fma(0.5, t502, fma(-0.5, t497, fma(0.5, t496, t41_f)));
-    let t514 = fma(-0.5, t503, t42_f);
-    let t43_f = fma(t287, t447, fma(t286, t452, fma(t285, t451, t284 * t449)));
-    let t44_f = fma(0.5, t479, fma(0.5, t478, fma(-t289, t445, t43_f)));
-    let t45_f = fma(-0.5, t487, fma(0.5, t486, fma(0.5, t480, t44_f)));
-    let t46_f = fma(0.5, t504, fma(-0.5, t499, fma(0.5, t498, t45_f)));
-    let t515 = fma(-0.5, t505, t46_f);
-    let t47_f = fma(t288, t445, fma(t286, t453, fma(t285, t452, t284 * t450)));
-    let t48_f = fma(0.5, t482, fma(0.5, t481, fma(-t287, t446, t47_f)));
-    let t49_f = fma(-0.5, t489, fma(0.5, t488, fma(0.5, t483, t48_f)));
-    let t50_f = fma(0.5, t506, fma(-0.5, t501, fma(0.5, t500, t49_f)));
-    let t516 = fma(-0.5, t507, t50_f);
-    let t51_f = fma(-0.5, t490, fma(t285, t447, fma(-t286, t446, t287 * t444)));
-    let t517 = fma(-0.5, t509, fma(0.5, t508, fma(0.5, t491, t51_f)));
-    let t52_f = fma(-0.5, t492, fma(t286, t445, fma(-t284, t447, t288 * t444)));
-    let t518 = fma(-0.5, t511, fma(0.5, t510, fma(0.5, t493, t52_f)));
-    let t53_f = fma(-0.5, t494, fma(t284, t446, fma(-t285, t445, t289 * t444)));
-    let t519 = fma(-0.5, t513, fma(0.5, t512, fma(0.5, t495, t53_f)));
-    let t54_f = fma(0.5, t484, fma(0.5, t477, fma(0.5, t476, 0.5 * t475)));
-    let t55_f = fma(0.5, t497, fma(-0.5, t496, fma(-0.5, t485, t54_f)));
-    let t520 = fma(0.5, t503, fma(-0.5, t502, t55_f));
-    let t56_f = fma(0.5, t486, fma(0.5, t480, fma(0.5, t479, 0.5 * t478)));
-    let t57_f = fma(0.5, t499, fma(-0.5, t498, fma(-0.5, t487, t56_f)));
-    let t521 = fma(0.5, t505, fma(-0.5, t504, t57_f));
-    let t58_f = fma(0.5, t488, fma(0.5, t483, fma(0.5, t482, 0.5 * t481)));
-    let t59_f = fma(0.5, t501, fma(-0.5, t500, fma(-0.5, t489, t58_f)));
-    let t522 = fma(0.5, t507, fma(-0.5, t506, t59_f));
-    let t523 = fma(0.5, t509, fma(-0.5, t508, fma(-0.5, t490, 0.5 * t491)));
-    let t524 = fma(0.5, t511, fma(-0.5, t510, fma(-0.5, t492, 0.5 * t493)));
-    let t525 = fma(0.5, t513, fma(-0.5, t512, fma(-0.5, t494, 0.5 * t495)));
-    let t526 = p.m5 + t444;
-    let t527 = t255 + t445;
-    let t528 = t256 + t446;
-    let t529 = t257 + t447;
-    let t530 = t259 + t448;
-    let t531 = t260 + t449;
-    let t532 = t261 + t450;
-    let t533 = t262 + t451;
-    let t534 = t263 + t452;
-    let t535 = t264 + t453;
-    let t536 = t271 + t454;
-    let t537 = t272 + t455;
-    let t538 = t273 + t456;
-    let t539 = fma(-2.0 * t240, t271, fma(2.0, t274, fma(-2.0, t269, 2.0 * t268)))
-        + t457;
-    let t60_f = fma(-t230, t252, fma(t229, t253, fma(-t228, t251, t230 * t249)));
-    let t540 = fma(-t240, t272, fma(-t241, t271, t60_f)) + t458;
-    let t61_f = fma(-t230, t253, fma(t229, t254, fma(-t229, t249, t228 * t250)));
-    let t541 = fma(-t240, t273, fma(-t242, t271, t61_f)) + t459;
-    let t542 = fma(-2.0 * t241, t272, fma(2.0, t274, fma(-2.0, t270, 2.0 * t269)))
-        + t460;
-    let t62_f = fma(-t228, t254, fma(t230, t251, fma(-t229, t250, t228 * t252)));
-    let t543 = fma(-t241, t273, fma(-t242, t272, t62_f)) + t461;
-    let t544 = fma(-2.0 * t242, t273, fma(2.0, t274, fma(-2.0, t268, 2.0 * t270)))
-        + t462;
-    let t63_f = fma(t233, t256, fma(t230, t261, fma(t229, t260, t228 * t259)));
-    let t545 = fma(-t232, t257, t63_f) + t463;
-    let t64_f = fma(t231, t257, fma(t230, t263, fma(t229, t262, t228 * t260)));
-    let t546 = fma(-t233, t255, t64_f) + t464;
-    let t65_f = fma(t232, t255, fma(t230, t264, fma(t229, t263, t228 * t261)));
-    let t547 = fma(-t231, t256, t65_f) + t465;
-    let t548 = fma(t229, t257, fma(-t230, t256, p.m5 * t231)) + t466;
-    let t549 = fma(t230, t255, fma(-t228, t257, p.m5 * t232)) + t467;
-    let t550 = fma(t228, t256, fma(-t229, t255, p.m5 * t233)) + t468;
-    let t66_f = fma(t227, t528, fma(t43, t532, fma(t39, t531, t35 * t530)));
-    let t551 = fma(-t226, t529, t66_f);
-    let t67_f = fma(t225, t529, fma(t43, t534, fma(t39, t533, t35 * t531)));
-    let t552 = fma(-t227, t527, t67_f);
-    let t68_f = fma(t226, t527, fma(t43, t535, fma(t39, t534, t35 * t532)));
-    let t553 = fma(-t225, t528, t68_f);
-    let t554 = fma(t39, t529, fma(-t43, t528, t225 * t526));
-    let t555 = fma(t43, t527, fma(-t35, t529, t226 * t526));
-    let t556 = fma(t35, t528, fma(-t39, t527, t227 * t526));
-    let t557 = t35 * t539;
-    let t558 = t39 * t540;
-    let t559 = t43 * t541;
-    let t560 = t35 * t540;
-    let t561 = t39 * t542;
-    let t562 = t43 * t543;
-    let t563 = t35 * t541;
-    let t564 = t39 * t543;
-    let t565 = t43 * t544;
-    let t566 = t227 * t537;
-    let t567 = t226 * t538;
-    let t568 = t225 * t538;
-    let t569 = t227 * t536;
-    let t570 = t226 * t536;
-    let t571 = t225 * t537;
-    let t572 = t43 * t537;
-    let t573 = t39 * t538;
-    let t574 = t35 * t538;
-    let t575 = t43 * t536;
-    let t576 = t39 * t536;
-    let t577 = t35 * t537;
-    let t578 = t39 * t547;
-    let t579 = t43 * t546;
-    let t580 = t43 * t545;
-    let t581 = t35 * t547;
-    let t582 = t35 * t546;
-    let t583 = t39 * t545;
-    let t584 = t226 * t550;
-    let t585 = t227 * t549;
-    let t586 = t227 * t548;
-    let t587 = t225 * t550;
-    let t588 = t225 * t549;
-    let t589 = t226 * t548;
-    let t590 = t39 * t550;
-    let t591 = t43 * t549;
-    let t592 = t43 * t548;
-    let t593 = t35 * t550;
-    let t594 = t35 * t549;
-    let t595 = t39 * t548;
-    let t69_f = fma(t239, t528, fma(t236, t532, fma(t235, t531, t234 * t530)));
-    let t70_f = fma(0.5, t558, fma(0.5, t557, fma(-t238, t529, t69_f)));
-    let t71_f = fma(-0.5, t567, fma(0.5, t566, fma(0.5, t559, t70_f)));
-    let t72_f = fma(0.5, t584, fma(-0.5, t579, fma(0.5, t578, t71_f)));
-    let t596 = fma(-0.5, t585, t72_f);
-    let t73_f = fma(t237, t529, fma(t236, t534, fma(t235, t533, t234 * t531)));
-    let t74_f = fma(0.5, t561, fma(0.5, t560, fma(-t239, t527, t73_f)));
-    let t75_f = fma(-0.5, t569, fma(0.5, t568, fma(0.5, t562, t74_f)));
-    let t76_f = fma(0.5, t586, fma(-0.5, t581, fma(0.5, t580, t75_f)));
-    let t597 = fma(-0.5, t587, t76_f);
-    let t77_f = fma(t238, t527, fma(t236, t535, fma(t235, t534, t234 * t532)));
-    let t78_f = fma(0.5, t564, fma(0.5, t563, fma(-t237, t528, t77_f)));
-    let t79_f = fma(-0.5, t571, fma(0.5, t570, fma(0.5, t565, t78_f)));
-    let t80_f = fma(0.5, t588, fma(-0.5, t583, fma(0.5, t582, t79_f)));
-    let t598 = fma(-0.5, t589, t80_f);
-    let t81_f = fma(-0.5, t572, fma(t235, t529, fma(-t236, t528, t237 * t526)));
-    let t599 = fma(-0.5, t591, fma(0.5, t590, fma(0.5, t573, t81_f)));
-    let t82_f = fma(-0.5, t574, fma(t236, t527, fma(-t234, t529, t238 * t526)));
-    let t600 = fma(-0.5, t593, fma(0.5, t592, fma(0.5, t575, t82_f)));
-    let t83_f = fma(-0.5, t576, fma(t234, t528, fma(-t235, t527, t239 * t526)));
-    let t601 = fma(-0.5, t595, fma(0.5, t594, fma(0.5, t577, t83_f)));
-    let t84_f = fma(0.5, t566, fma(0.5, t559, fma(0.5, t558, 0.5 * t557)));
-    let t85_f = fma(0.5, t579, fma(-0.5, t578, fma(-0.5, t567, t84_f)));
-    let t602 = fma(0.5, t585, fma(-0.5, t584, t85_f));
-    let t86_f = fma(0.5, t568, fma(0.5, t562, fma(0.5, t561, 0.5 * t560)));
-    let t87_f = fma(0.5, t581, fma(-0.5, t580, fma(-0.5, t569, t86_f)));
-    let t603 = fma(0.5, t587, fma(-0.5, t586, t87_f));
-    let t88_f = fma(0.5, t570, fma(0.5, t565, fma(0.5, t564, 0.5 * t563)));
-    let t89_f = fma(0.5, t583, fma(-0.5, t582, fma(-0.5, t571, t88_f)));
-    let t604 = fma(0.5, t589, fma(-0.5, t588, t89_f));
-    let t605 = fma(0.5, t591, fma(-0.5, t590, fma(-0.5, t572, 0.5 * t573)));
-    let t606 = fma(0.5, t593, fma(-0.5, t592, fma(-0.5, t574, 0.5 * t575)));
-    let t607 = fma(0.5, t595, fma(-0.5, t594, fma(-0.5, t576, 0.5 * t577)));
-    let t608 = p.m4 + t526;
-    let t609 = t205 + t527;
-    let t610 = t206 + t528;
-    let t611 = t207 + t529;
-    let t612 = t209 + t530;
-    let t613 = t210 + t531;
-    let t614 = t211 + t532;
-    let t615 = t212 + t533;
-    let t616 = t213 + t534;
-    let t617 = t214 + t535;
-    let t618 = t221 + t536;
-    let t619 = t222 + t537;
-    let t620 = t223 + t538;
-    let t621 = fma(-2.0 * t190, t221, fma(2.0, t224, fma(-2.0, t219, 2.0 * t218)))
-        + t539;
-    let t90_f = fma(-t180, t202, fma(t179, t203, fma(-t178, t201, t180 * t199)));
-    let t622 = fma(-t190, t222, fma(-t191, t221, t90_f)) + t540;
-    let t91_f = fma(-t180, t203, fma(t179, t204, fma(-t179, t199, t178 * t200)));
-    let t623 = fma(-t190, t223, fma(-t192, t221, t91_f)) + t541;
-    let t624 = fma(-2.0 * t191, t222, fma(2.0, t224, fma(-2.0, t220, 2.0 * t219)))
-        + t542;
-    let t92_f = fma(-t178, t204, fma(t180, t201, fma(-t179, t200, t178 * t202)));
-    let t625 = fma(-t191, t223, fma(-t192, t222, t92_f)) + t543;
-    let t626 = fma(-2.0 * t192, t223, fma(2.0, t224, fma(-2.0, t218, 2.0 * t220)))
-        + t544;
-    let t93_f = fma(t183, t206, fma(t180, t211, fma(t179, t210, t178 * t209)));
-    let t627 = fma(-t182, t207, t93_f) + t545;
-    let t94_f = fma(t181, t207, fma(t180, t213, fma(t179, t212, t178 * t210)));
-    let t628 = fma(-t183, t205, t94_f) + t546;
-    let t95_f = fma(t182, t205, fma(t180, t214, fma(t179, t213, t178 * t211)));
-    let t629 = fma(-t181, t206, t95_f) + t547;
-    let t630 = fma(t179, t207, fma(-t180, t206, p.m4 * t181)) + t548;
-    let t631 = fma(t180, t205, fma(-t178, t207, p.m4 * t182)) + t549;
-    let t632 = fma(t178, t206, fma(-t179, t205, p.m4 * t183)) + t550;
-    let t96_f = fma(t177, t610, fma(t44, t614, fma(t40, t613, t36 * t612)));
-    let t633 = fma(-t176, t611, t96_f);
-    let t97_f = fma(t175, t611, fma(t44, t616, fma(t40, t615, t36 * t613)));
-    let t634 = fma(-t177, t609, t97_f);
-    let t98_f = fma(t176, t609, fma(t44, t617, fma(t40, t616, t36 * t614)));
-    let t635 = fma(-t175, t610, t98_f);
-    let t636 = fma(t40, t611, fma(-t44, t610, t175 * t608));
-    let t637 = fma(t44, t609, fma(-t36, t611, t176 * t608));
-    let t638 = fma(t36, t610, fma(-t40, t609, t177 * t608));
-    let t639 = t36 * t621;
-    let t640 = t40 * t622;
-    let t641 = t44 * t623;
-    let t642 = t36 * t622;
-    let t643 = t40 * t624;
-    let t644 = t44 * t625;
-    let t645 = t36 * t623;
-    let t646 = t40 * t625;
-    let t647 = t44 * t626;
-    let t648 = t177 * t619;
-    let t649 = t176 * t620;
-    let t650 = t175 * t620;
-    let t651 = t177 * t618;
-    let t652 = t176 * t618;
-    let t653 = t175 * t619;
-    let t654 = t44 * t619;
-    let t655 = t40 * t620;
-    let t656 = t36 * t620;
-    let t657 = t44 * t618;
-    let t658 = t40 * t618;
-    let t659 = t36 * t619;
-    let t660 = t40 * t629;
-    let t661 = t44 * t628;
-    let t662 = t44 * t627;
-    let t663 = t36 * t629;
-    let t664 = t36 * t628;
-    let t665 = t40 * t627;
-    let t666 = t176 * t632;
-    let t667 = t177 * t631;
-    let t668 = t177 * t630;
-    let t669 = t175 * t632;
-    let t670 = t175 * t631;
-    let t671 = t176 * t630;
-    let t672 = t40 * t632;
-    let t673 = t44 * t631;
-    let t674 = t44 * t630;
-    let t675 = t36 * t632;
-    let t676 = t36 * t631;
-    let t677 = t40 * t630;
-    let t99_f = fma(t189, t610, fma(t186, t614, fma(t185, t613, t184 * t612)));
-    let t100_f = fma(0.5, t640, fma(0.5, t639, fma(-t188, t611, t99_f)));
-    let t101_f = fma(-0.5, t649, fma(0.5, t648, fma(0.5, t641, t100_f)));
-    let t102_f = fma(0.5, t666, fma(-0.5, t661, fma(0.5, t660, t101_f)));
-    let t678 = fma(-0.5, t667, t102_f);
-    let t103_f = fma(t187, t611, fma(t186, t616, fma(t185, t615, t184 * t613)));
-    let t104_f = fma(0.5, t643, fma(0.5, t642, fma(-t189, t609, t103_f)));
-    let t105_f = fma(-0.5, t651, fma(0.5, t650, fma(0.5, t644, t104_f)));
-    let t106_f = fma(0.5, t668, fma(-0.5, t663, fma(0.5, t662, t105_f)));
-    let t679 = fma(-0.5, t669, t106_f);
-    let t107_f = fma(t188, t609, fma(t186, t617, fma(t185, t616, t184 * t614)));
-    let t108_f = fma(0.5, t646, fma(0.5, t645, fma(-t187, t610, t107_f)));
-    let t109_f = fma(-0.5, t653, fma(0.5, t652, fma(0.5, t647, t108_f)));
-    let t110_f = fma(0.5, t670, fma(-0.5, t665, fma(0.5, t664, t109_f)));
-    let t680 = fma(-0.5, t671, t110_f);
-    let t111_f = fma(-0.5, t654, fma(t185, t611, fma(-t186, t610, t187 * t608)));
-    let t681 = fma(-0.5, t673, fma(0.5, t672, fma(0.5, t655, t111_f)));
-    let t112_f = fma(-0.5, t656, fma(t186, t609, fma(-t184, t611, t188 * t608)));
-    let t682 = fma(-0.5, t675, fma(0.5, t674, fma(0.5, t657, t112_f)));
-    let t113_f = fma(0.5, t648, fma(0.5, t641, fma(0.5, t640, 0.5 * t639)));
-    let t114_f = fma(0.5, t661, fma(-0.5, t660, fma(-0.5, t649, t113_f)));
-    let t683 = fma(0.5, t667, fma(-0.5, t666, t114_f));
-    let t115_f = fma(0.5, t650, fma(0.5, t644, fma(0.5, t643, 0.5 * t642)));
-    let t116_f = fma(0.5, t663, fma(-0.5, t662, fma(-0.5, t651, t115_f)));
-    let t684 = fma(0.5, t669, fma(-0.5, t668, t116_f));
-    let t117_f = fma(0.5, t652, fma(0.5, t647, fma(0.5, t646, 0.5 * t645)));
-    let t118_f = fma(0.5, t665, fma(-0.5, t664, fma(-0.5, t653, t117_f)));
-    let t685 = fma(0.5, t671, fma(-0.5, t670, t118_f));
-    let t686 = fma(0.5, t673, fma(-0.5, t672, fma(-0.5, t654, 0.5 * t655)));
-    let t687 = fma(0.5, t675, fma(-0.5, t674, fma(-0.5, t656, 0.5 * t657)));
-    let t688 = fma(0.5, t677, fma(-0.5, t676, fma(-0.5, t658, 0.5 * t659)));
-    let t689 = p.m3 + t608;
-    let t690 = t155 + t609;
-    let t691 = t156 + t610;
-    let t692 = t157 + t611;
-    let t693 = t159 + t612;
-    let t694 = t160 + t613;
-    let t695 = t161 + t614;
-    let t696 = t162 + t615;
-    let t697 = t163 + t616;
-    let t698 = t164 + t617;
-    let t699 = t171 + t618;
-    let t700 = t172 + t619;
-    let t701 = t173 + t620;
-    let t702 = fma(-2.0 * t140, t171, fma(2.0, t174, fma(-2.0, t169, 2.0 * t168)))
-        + t621;
-    let t119_f = fma(-t130, t152, fma(t129, t153, fma(-t128, t151, t130 * t149)));
-    let t703 = fma(-t140, t172, fma(-t141, t171, t119_f)) + t622;
-    let t120_f = fma(-t130, t153, fma(t129, t154, fma(-t129, t149, t128 * t150)));
-    let t704 = fma(-t140, t173, fma(-t142, t171, t120_f)) + t623;
-    let t705 = fma(-2.0 * t141, t172, fma(2.0, t174, fma(-2.0, t170, 2.0 * t169)))
-        + t624;
-    let t121_f = fma(-t128, t154, fma(t130, t151, fma(-t129, t150, t128 * t152)));
-    let t706 = fma(-t141, t173, fma(-t142, t172, t121_f)) + t625;
-    let t707 = fma(-2.0 * t142, t173, fma(2.0, t174, fma(-2.0, t168, 2.0 * t170)))
-        + t626;
-    let t122_f = fma(t133, t156, fma(t130, t161, fma(t129, t160, t128 * t159)));
-    let t708 = fma(-t132, t157, t122_f) + t627;
-    let t123_f = fma(t131, t157, fma(t130, t163, fma(t129, t162, t128 * t160)));
-    let t709 = fma(-t133, t155, t123_f) + t628;
-    let t124_f = fma(t132, t155, fma(t130, t164, fma(t129, t163, t128 * t161)));
-    let t710 = fma(-t131, t156, t124_f) + t629;
-    let t711 = fma(t129, t157, fma(-t130, t156, p.m3 * t131)) + t630;
-    let t712 = fma(t130, t155, fma(-t128, t157, p.m3 * t132)) + t631;
-    let t713 = fma(t128, t156, fma(-t129, t155, p.m3 * t133)) + t632;
-    let t125_f = fma(t127, t691, fma(t32, t695, fma(t28, t694, t24 * t693)));
-    let t714 = fma(-t126, t692, t125_f);
-    let t126_f = fma(t125, t692, fma(t32, t697, fma(t28, t696, t24 * t694)));
-    let t715 = fma(-t127, t690, t126_f);
-    let t127_f = fma(t126, t690, fma(t32, t698, fma(t28, t697, t24 * t695)));
-    let t716 = fma(-t125, t691, t127_f);
-    let t717 = fma(t28, t692, fma(-t32, t691, t125 * t689));
-    let t718 = fma(t32, t690, fma(-t24, t692, t126 * t689));
-    let t719 = fma(t24, t691, fma(-t28, t690, t127 * t689));
-    let t720 = t24 * t702;
-    let t721 = t28 * t703;
-    let t722 = t32 * t704;
-    let t723 = t24 * t703;
-    let t724 = t28 * t705;
-    let t725 = t32 * t706;
-    let t726 = t24 * t704;
-    let t727 = t28 * t706;
-    let t728 = t32 * t707;
-    let t729 = t127 * t700;
-    let t730 = t126 * t701;
-    let t731 = t125 * t701;
-    let t732 = t127 * t699;
-    let t733 = t126 * t699;
-    let t734 = t125 * t700;
-    let t735 = t32 * t700;
-    let t736 = t28 * t701;
-    let t737 = t24 * t701;
-    let t738 = t32 * t699;
-    let t739 = t28 * t710;
-    let t740 = t32 * t709;
-    let t741 = t32 * t708;
-    let t742 = t24 * t710;
-    let t743 = t24 * t709;
-    let t744 = t28 * t708;
-    let t745 = t126 * t713;
-    let t746 = t127 * t712;
-    let t747 = t127 * t711;
-    let t748 = t125 * t713;
-    let t749 = t125 * t712;
-    let t750 = t126 * t711;
-    let t751 = t28 * t713;
-    let t752 = t32 * t712;
-    let t753 = t32 * t711;
-    let t754 = t24 * t713;
-    let t128_f = fma(t138, t690, fma(t136, t698, fma(t135, t697, t134 * t695)));
-    let t129_f = fma(0.5, t727, fma(0.5, t726, fma(-t137, t691, t128_f)));
-    let t130_f = fma(-0.5, t734, fma(0.5, t733, fma(0.5, t728, t129_f)));
-    let t131_f = fma(0.5, t749, fma(-0.5, t744, fma(0.5, t743, t130_f)));
-    let t755 = fma(-0.5, t750, t131_f);
-    let t132_f = fma(0.5, t729, fma(0.5, t722, fma(0.5, t721, 0.5 * t720)));
-    let t133_f = fma(0.5, t740, fma(-0.5, t739, fma(-0.5, t730, t132_f)));
-    let t756 = fma(0.5, t746, fma(-0.5, t745, t133_f));
-    let t134_f = fma(0.5, t731, fma(0.5, t725, fma(0.5, t724, 0.5 * t723)));
-    let t135_f = fma(0.5, t742, fma(-0.5, t741, fma(-0.5, t732, t134_f)));
-    let t757 = fma(0.5, t748, fma(-0.5, t747, t135_f));
-    let t136_f = fma(0.5, t733, fma(0.5, t728, fma(0.5, t727, 0.5 * t726)));
-    let t137_f = fma(0.5, t744, fma(-0.5, t743, fma(-0.5, t734, t136_f)));
-    let t758 = fma(0.5, t750, fma(-0.5, t749, t137_f));
-    let t759 = fma(0.5, t752, fma(-0.5, t751, fma(-0.5, t735, 0.5 * t736)));
-    let t760 = fma(0.5, t754, fma(-0.5, t753, fma(-0.5, t737, 0.5 * t738)));
-    let t761 = p.m2 + t689;
-    let t762 = t105 + t690;
-    let t763 = t106 + t691;
-    let t764 = t107 + t692;
-    let t765 = t110 + t694;
-    let t766 = t111 + t695;
-    let t767 = t113 + t697;
-    let t768 = t114 + t698;
-    let t769 = t123 + t701;
-    let t138_f = fma(-dq1, t102, fma(t82, t103, fma(-t81, t101, dq1 * t99)));
-    let t770 = fma(-t91, t122, fma(-t92, t121, t138_f)) + t703;
-    let t139_f = fma(t84, t105, fma(dq1, t114, fma(t82, t113, t81 * t111)));
-    let t771 = fma(-t83, t106, t139_f) + t710;
-    let t772 = fma(-t82, t105, t81 * t106) + t713;
-    let t773 = fma(-t80, t764, fma(t13, t765, t14 * (t109 + t693)));
-    let t774 = fma(t79, t764, fma(t13, t112 + t696, t14 * t765));
-    let t775 = fma(-t79, t763, fma(t80, t762, fma(t13, t767, t14 * t766)));
-    let t776 = fma(t13, t764, t79 * t761);
-    let t777 = fma(-t14, t764, t80 * t761);
-    let t140_f = fma(-dq1, t103, fma(t82, t104, fma(-t82, t99, t81 * t100)));
-    let t778 = t14 * (fma(-t91, t123, fma(-t93, t121, t140_f)) + t704);
-    let t141_f = fma(-t81, t104, fma(dq1, t101, fma(-t82, t100, t81 * t102)));
-    let t779 = t13 * (fma(-t92, t123, fma(-t93, t122, t141_f)) + t706);
-    let t780 = t80 * (t121 + t699);
-    let t781 = t79 * (t122 + t700);
-    let t782 = t14 * (fma(t83, t107, fma(dq1, t113, fma(t82, t112, t81 * t110))) + t709);
-    let t783 = t13
-        * (fma(-t84, t107, fma(dq1, t111, fma(t82, t110, t81 * t109))) + t708);
-    let t784 = t79 * (fma(dq1, t105, fma(-t81, t107, p.m2 * t84)) + t712);
-    let t785 = t80 * (fma(t82, t107, fma(-dq1, t106, p.m2 * t83)) + t711);
-    let t142_f = fma(t89, t762, fma(t87, t768, fma(t86, t767, t85 * t766)));
-    let t143_f = fma(0.5, t779, fma(0.5, t778, fma(-t88, t763, t142_f)));
-    let t144_f = fma(0.5, t782, fma(-0.5, t781, fma(0.5, t780, t143_f)));
-    let t786 = fma(-0.5, t785, fma(0.5, t784, fma(-0.5, t783, t144_f)));
-    let t787 = fma(
-        -t78,
-        p.m1 * t78,
-        fma(p.m1, fma(t78, t78, fma(t77, t77, t76 * t76)), p.i1zz),
-    ) + t768;
-    let t788 = 0.5
+    let t321 = p.m7 * t315;
+    let t322 = p.m7 * t316;
+    let t323 = p.m7 * t317;
+    let t324 = p.m7 * fma(t292, t317, fma(t291, t316, t290 * t315));
+    let t325 = fma(-2.0 * t290, t321, fma(2.0, t324, fma(-2.0, t319, 2.0 * t318)));
+    let t0_f = fma(-t280, t302, fma(t279, t303, fma(-t278, t301, t280 * t299)));
+    let t326 = fma(-t290, t322, fma(-t291, t321, t0_f));
+    let t1_f = fma(-t280, t303, fma(t279, t304, fma(-t279, t299, t278 * t300)));
+    let t327 = fma(-t290, t323, fma(-t292, t321, t1_f));
+    let t328 = fma(-2.0 * t291, t322, fma(2.0, t324, fma(-2.0, t320, 2.0 * t319)));
+    let t2_f = fma(-t278, t304, fma(t280, t301, fma(-t279, t300, t278 * t302)));
+    let t329 = fma(-t291, t323, fma(-t292, t322, t2_f));
+    let t330 = fma(-2.0 * t292, t323, fma(2.0, t324, fma(-2.0, t318, 2.0 * t320)));
+    let t3_f = fma(t283, t306, fma(t280, t311, fma(t279, t310, t278 * t309)));
+    let t331 = fma(-t282, t307, t3_f);
+    let t4_f = fma(t281, t307, fma(t280, t313, fma(t279, t312, t278 * t310)));
+    let t332 = fma(-t283, t305, t4_f);
+    let t5_f = fma(t282, t305, fma(t280, t314, fma(t279, t313, t278 * t311)));
+    let t333 = fma(-t281, t306, t5_f);
+    let t334 = fma(t279, t307, fma(-t280, t306, p.m7 * t281));
+    let t335 = fma(t280, t305, fma(-t278, t307, p.m7 * t282));
+    let t336 = fma(t278, t306, fma(-t279, t305, p.m7 * t283));
+    let t6_f = fma(t277, t306, fma(t64, t311, fma(t60, t310, t56 * t309)));
+    let t337 = fma(-t276, t307, t6_f);
+    let t7_f = fma(t275, t307, fma(t64, t313, fma(t60, t312, t56 * t310)));
+    let t338 = fma(-t277, t305, t7_f);
+    let t8_f = fma(t276, t305, fma(t64, t314, fma(t60, t313, t56 * t311)));
+    let t339 = fma(-t275, t306, t8_f);
+    let t340 = fma(t60, t307, fma(-t64, t306, p.m7 * t275));
+    let t341 = fma(t64, t305, fma(-t56, t307, p.m7 * t276));
+    let t342 = fma(t56, t306, fma(-t60, t305, p.m7 * t277));
+    let t343 = t56 * t325;
+    let t344 = t60 * t326;
+    let t345 = t64 * t327;
+    let t346 = t56 * t326;
+    let t347 = t60 * t328;
+    let t348 = t64 * t329;
+    let t349 = t56 * t327;
+    let t350 = t60 * t329;
+    let t351 = t64 * t330;
+    let t352 = t277 * t322;
+    let t353 = t276 * t323;
+    let t354 = t275 * t323;
+    let t355 = t277 * t321;
+    let t356 = t276 * t321;
+    let t357 = t275 * t322;
+    let t358 = t64 * t322;
+    let t359 = t60 * t323;
+    let t360 = t56 * t323;
+    let t361 = t64 * t321;
+    let t362 = t60 * t321;
+    let t363 = t56 * t322;
+    let t364 = t60 * t333;
+    let t365 = t64 * t332;
+    let t366 = t64 * t331;
+    let t367 = t56 * t333;
+    let t368 = t56 * t332;
+    let t369 = t60 * t331;
+    let t370 = t276 * t336;
+    let t371 = t277 * t335;
+    let t372 = t277 * t334;
+    let t373 = t275 * t336;
+    let t374 = t275 * t335;
+    let t375 = t276 * t334;
+    let t376 = t60 * t336;
+    let t377 = t64 * t335;
+    let t378 = t64 * t334;
+    let t379 = t56 * t336;
+    let t380 = t56 * t335;
+    let t381 = t60 * t334;
+    let t9_f = fma(t289, t306, fma(t286, t311, fma(t285, t310, t284 * t309)));
+    let t10_f = fma(0.5, t344, fma(0.5, t343, fma(-t288, t307, t9_f)));
+    let t11_f = fma(-0.5, t353, fma(0.5, t352, fma(0.5, t345, t10_f)));
+    let t12_f = fma(0.5, t370, fma(-0.5, t365, fma(0.5, t364, t11_f)));
+    let t382 = fma(-0.5, t371, t12_f);
+    let t13_f = fma(t287, t307, fma(t286, t313, fma(t285, t312, t284 * t310)));
+    let t14_f = fma(0.5, t347, fma(0.5, t346, fma(-t289, t305, t13_f)));
+    let t15_f = fma(-0.5, t355, fma(0.5, t354, fma(0.5, t348, t14_f)));
+    let t16_f = fma(0.5, t372, fma(-0.5, t367, fma(0.5, t366, t15_f)));
+    let t383 = fma(-0.5, t373, t16_f);
+    let t17_f = fma(t288, t305, fma(t286, t314, fma(t285, t313, t284 * t311)));
+    let t18_f = fma(0.5, t350, fma(0.5, t349, fma(-t287, t306, t17_f)));
+    let t19_f = fma(-0.5, t357, fma(0.5, t356, fma(0.5, t351, t18_f)));
+    let t20_f = fma(0.5, t374, fma(-0.5, t369, fma(0.5, t368, t19_f)));
+    let t384 = fma(-0.5, t375, t20_f);
+    let t21_f = fma(-0.5, t358, fma(t285, t307, fma(-t286, t306, p.m7 * t287)));
+    let t385 = fma(-0.5, t377, fma(0.5, t376, fma(0.5, t359, t21_f)));
+    let t22_f = fma(-0.5, t360, fma(t286, t305, fma(-t284, t307, p.m7 * t288)));
+    let t386 = fma(-0.5, t379, fma(0.5, t378, fma(0.5, t361, t22_f)));
+    let t23_f = fma(-0.5, t362, fma(t284, t306, fma(-t285, t305, p.m7 * t289)));
+    let t387 = fma(-0.5, t381, fma(0.5, t380, fma(0.5, t363, t23_f)));
+    let t24_f = fma(0.5, t352, fma(0.5, t345, fma(0.5, t344, 0.5 * t343)));
+    let t25_f = fma(0.5, t365, fma(-0.5, t364, fma(-0.5, t353, t24_f)));
+    let t388 = fma(0.5, t371, fma(-0.5, t370, t25_f));
+    let t26_f = fma(0.5, t354, fma(0.5, t348, fma(0.5, t347, 0.5 * t346)));
+    let t27_f = fma(0.5, t367, fma(-0.5, t366, fma(-0.5, t355, t26_f)));
+    let t389 = fma(0.5, t373, fma(-0.5, t372, t27_f));
+    let t28_f = fma(0.5, t356, fma(0.5, t351, fma(0.5, t350, 0.5 * t349)));
+    let t29_f = fma(0.5, t369, fma(-0.5, t368, fma(-0.5, t357, t28_f)));
+    let t390 = fma(0.5, t375, fma(-0.5, t374, t29_f));
+    let t391 = fma(0.5, t377, fma(-0.5, t376, fma(-0.5, t358, 0.5 * t359)));
+    let t392 = fma(0.5, t379, fma(-0.5, t378, fma(-0.5, t360, 0.5 * t361)));
+    let t393 = fma(0.5, t381, fma(-0.5, t380, fma(-0.5, t362, 0.5 * t363)));
+    let t394 = p.m6 + p.m7;
+    let t395 = t255 + t305;
+    let t396 = t256 + t306;
+    let t397 = t257 + t307;
+    let t398 = t259 + t309;
+    let t399 = t260 + t310;
+    let t400 = t261 + t311;
+    let t401 = t262 + t312;
+    let t402 = t263 + t313;
+    let t403 = t264 + t314;
+    let t404 = t271 + t321;
+    let t405 = t272 + t322;
+    let t406 = t273 + t323;
+    let t407 = fma(-2.0 * t240, t271, fma(2.0, t274, fma(-2.0, t269, 2.0 * t268)))
+        + t325;
+    let t30_f = fma(-t230, t252, fma(t229, t253, fma(-t228, t251, t230 * t249)));
+    let t408 = fma(-t240, t272, fma(-t241, t271, t30_f)) + t326;
+    let t31_f = fma(-t230, t253, fma(t229, t254, fma(-t229, t249, t228 * t250)));
+    let t409 = fma(-t240, t273, fma(-t242, t271, t31_f)) + t327;
+    let t410 = fma(-2.0 * t241, t272, fma(2.0, t274, fma(-2.0, t270, 2.0 * t269)))
+        + t328;
+    let t32_f = fma(-t228, t254, fma(t230, t251, fma(-t229, t250, t228 * t252)));
+    let t411 = fma(-t241, t273, fma(-t242, t272, t32_f)) + t329;
+    let t412 = fma(-2.0 * t242, t273, fma(2.0, t274, fma(-2.0, t268, 2.0 * t270)))
+        + t330;
+    let t33_f = fma(t233, t256, fma(t230, t261, fma(t229, t260, t228 * t259)));
+    let t413 = fma(-t232, t257, t33_f) + t331;
+    let t34_f = fma(t231, t257, fma(t230, t263, fma(t229, t262, t228 * t260)));
+    let t414 = fma(-t233, t255, t34_f) + t332;
+    let t35_f = fma(t232, t255, fma(t230, t264, fma(t229, t263, t228 * t261)));
+    let t415 = fma(-t231, t256, t35_f) + t333;
+    let t416 = fma(t229, t257, fma(-t230, t256, p.m6 * t231)) + t334;
+    let t417 = fma(t230, t255, fma(-t228, t257, p.m6 * t232)) + t335;
+    let t418 = fma(t228, t256, fma(-t229, t255, p.m6 * t233)) + t336;
+    let t36_f = fma(t227, t396, fma(t53, t400, fma(t50, t399, t47 * t398)));
+    let t419 = fma(-t226, t397, t36_f);
+    let t37_f = fma(t225, t397, fma(t53, t402, fma(t50, t401, t47 * t399)));
+    let t420 = fma(-t227, t395, t37_f);
+    let t38_f = fma(t226, t395, fma(t53, t403, fma(t50, t402, t47 * t400)));
+    let t421 = fma(-t225, t396, t38_f);
+    let t422 = fma(t50, t397, fma(-t53, t396, t225 * t394));
+    let t423 = fma(t53, t395, fma(-t47, t397, t226 * t394));
+    let t424 = fma(t47, t396, fma(-t50, t395, t227 * t394));
+    let t425 = t47 * t407;
+    let t426 = t50 * t408;
+    let t427 = t53 * t409;
+    let t428 = t47 * t408;
+    let t429 = t50 * t410;
+    let t430 = t53 * t411;
+    let t431 = t47 * t409;
+    let t432 = t50 * t411;
+    let t433 = t53 * t412;
+    let t434 = t227 * t405;
+    let t435 = t226 * t406;
+    let t436 = t225 * t406;
+    let t437 = t227 * t404;
+    let t438 = t226 * t404;
+    let t439 = t225 * t405;
+    let t440 = t53 * t405;
+    let t441 = t50 * t406;
+    let t442 = t47 * t406;
+    let t443 = t53 * t404;
+    let t444 = t50 * t404;
+    let t445 = t47 * t405;
+    let t446 = t50 * t415;
+    let t447 = t53 * t414;
+    let t448 = t53 * t413;
+    let t449 = t47 * t415;
+    let t450 = t47 * t414;
+    let t451 = t50 * t413;
+    let t452 = t226 * t418;
+    let t453 = t227 * t417;
+    let t454 = t227 * t416;
+    let t455 = t225 * t418;
+    let t456 = t225 * t417;
+    let t457 = t226 * t416;
+    let t458 = t50 * t418;
+    let t459 = t53 * t417;
+    let t460 = t53 * t416;
+    let t461 = t47 * t418;
+    let t462 = t47 * t417;
+    let t463 = t50 * t416;
+    let t39_f = fma(t239, t396, fma(t236, t400, fma(t235, t399, t234 * t398)));
+    let t40_f = fma(0.5, t426, fma(0.5, t425, fma(-t238, t397, t39_f)));
+    let t41_f = fma(-0.5, t435, fma(0.5, t434, fma(0.5, t427, t40_f)));
+    let t42_f = fma(0.5, t452, fma(-0.5, t447, fma(0.5, t446, t41_f)));
+    let t464 = fma(-0.5, t453, t42_f);
+    let t43_f = fma(t237, t397, fma(t236, t402, fma(t235, t401, t234 * t399)));
+    let t44_f = fma(0.5, t429, fma(0.5, t428, fma(-t239, t395, t43_f)));
+    let t45_f = fma(-0.5, t437, fma(0.5, t436, fma(0.5, t430, t44_f)));
+    let t46_f = fma(0.5, t454, fma(-0.5, t449, fma(0.5, t448, t45_f)));
+    let t465 = fma(-0.5, t455, t46_f);
+    let t47_f = fma(t238, t395, fma(t236, t403, fma(t235, t402, t234 * t400)));
+    let t48_f = fma(0.5, t432, fma(0.5, t431, fma(-t237, t396, t47_f)));
+    let t49_f = fma(-0.5, t439, fma(0.5, t438, fma(0.5, t433, t48_f)));
+    let t50_f = fma(0.5, t456, fma(-0.5, t451, fma(0.5, t450, t49_f)));
+    let t466 = fma(-0.5, t457, t50_f);
+    let t51_f = fma(-0.5, t440, fma(t235, t397, fma(-t236, t396, t237 * t394)));
+    let t467 = fma(-0.5, t459, fma(0.5, t458, fma(0.5, t441, t51_f)));
+    let t52_f = fma(-0.5, t442, fma(t236, t395, fma(-t234, t397, t238 * t394)));
+    let t468 = fma(-0.5, t461, fma(0.5, t460, fma(0.5, t443, t52_f)));
+    let t53_f = fma(-0.5, t444, fma(t234, t396, fma(-t235, t395, t239 * t394)));
+    let t469 = fma(-0.5, t463, fma(0.5, t462, fma(0.5, t445, t53_f)));
+    let t54_f = fma(0.5, t434, fma(0.5, t427, fma(0.5, t426, 0.5 * t425)));
+    let t55_f = fma(0.5, t447, fma(-0.5, t446, fma(-0.5, t435, t54_f)));
+    let t470 = fma(0.5, t453, fma(-0.5, t452, t55_f));
+    let t56_f = fma(0.5, t436, fma(0.5, t430, fma(0.5, t429, 0.5 * t428)));
+    let t57_f = fma(0.5, t449, fma(-0.5, t448, fma(-0.5, t437, t56_f)));
+    let t471 = fma(0.5, t455, fma(-0.5, t454, t57_f));
+    let t58_f = fma(0.5, t438, fma(0.5, t433, fma(0.5, t432, 0.5 * t431)));
+    let t59_f = fma(0.5, t451, fma(-0.5, t450, fma(-0.5, t439, t58_f)));
+    let t472 = fma(0.5, t457, fma(-0.5, t456, t59_f));
+    let t473 = fma(0.5, t459, fma(-0.5, t458, fma(-0.5, t440, 0.5 * t441)));
+    let t474 = fma(0.5, t461, fma(-0.5, t460, fma(-0.5, t442, 0.5 * t443)));
+    let t475 = fma(0.5, t463, fma(-0.5, t462, fma(-0.5, t444, 0.5 * t445)));
+    let t476 = p.m5 + t394;
+    let t477 = t205 + t395;
+    let t478 = t206 + t396;
+    let t479 = t207 + t397;
+    let t480 = t209 + t398;
+    let t481 = t210 + t399;
+    let t482 = t211 + t400;
+    let t483 = t212 + t401;
+    let t484 = t213 + t402;
+    let t485 = t214 + t403;
+    let t486 = t221 + t404;
+    let t487 = t222 + t405;
+    let t488 = t223 + t406;
+    let t489 = fma(-2.0 * t190, t221, fma(2.0, t224, fma(-2.0, t219, 2.0 * t218)))
+        + t407;
+    let t60_f = fma(-t180, t202, fma(t179, t203, fma(-t178, t201, t180 * t199)));
+    let t490 = fma(-t190, t222, fma(-t191, t221, t60_f)) + t408;
+    let t61_f = fma(-t180, t203, fma(t179, t204, fma(-t179, t199, t178 * t200)));
+    let t491 = fma(-t190, t223, fma(-t192, t221, t61_f)) + t409;
+    let t492 = fma(-2.0 * t191, t222, fma(2.0, t224, fma(-2.0, t220, 2.0 * t219)))
+        + t410;
+    let t62_f = fma(-t178, t204, fma(t180, t201, fma(-t179, t200, t178 * t202)));
+    let t493 = fma(-t191, t223, fma(-t192, t222, t62_f)) + t411;
+    let t494 = fma(-2.0 * t192, t223, fma(2.0, t224, fma(-2.0, t218, 2.0 * t220)))
+        + t412;
+    let t63_f = fma(t183, t206, fma(t180, t211, fma(t179, t210, t178 * t209)));
+    let t495 = fma(-t182, t207, t63_f) + t413;
+    let t64_f = fma(t181, t207, fma(t180, t213, fma(t179, t212, t178 * t210)));
+    let t496 = fma(-t183, t205, t64_f) + t414;
+    let t65_f = fma(t182, t205, fma(t180, t214, fma(t179, t213, t178 * t211)));
+    let t497 = fma(-t181, t206, t65_f) + t415;
+    let t498 = fma(t179, t207, fma(-t180, t206, p.m5 * t181)) + t416;
+    let t499 = fma(t180, t205, fma(-t178, t207, p.m5 * t182)) + t417;
+    let t500 = fma(t178, t206, fma(-t179, t205, p.m5 * t183)) + t418;
+    let t66_f = fma(t177, t478, fma(t33, t482, fma(t29, t481, t25 * t480)));
+    let t501 = fma(-t176, t479, t66_f);
+    let t67_f = fma(t175, t479, fma(t33, t484, fma(t29, t483, t25 * t481)));
+    let t502 = fma(-t177, t477, t67_f);
+    let t68_f = fma(t176, t477, fma(t33, t485, fma(t29, t484, t25 * t482)));
+    let t503 = fma(-t175, t478, t68_f);
+    let t504 = fma(t29, t479, fma(-t33, t478, t175 * t476));
+    let t505 = fma(t33, t477, fma(-t25, t479, t176 * t476));
+    let t506 = fma(t25, t478, fma(-t29, t477, t177 * t476));
+    let t507 = t25 * t489;
+    let t508 = t29 * t490;
+    let t509 = t33 * t491;
+    let t510 = t25 * t490;
+    let t511 = t29 * t492;
+    let t512 = t33 * t493;
+    let t513 = t25 * t491;
+    let t514 = t29 * t493;
+    let t515 = t33 * t494;
+    let t516 = t177 * t487;
+    let t517 = t176 * t488;
+    let t518 = t175 * t488;
+    let t519 = t177 * t486;
+    let t520 = t176 * t486;
+    let t521 = t175 * t487;
+    let t522 = t33 * t487;
+    let t523 = t29 * t488;
+    let t524 = t25 * t488;
+    let t525 = t33 * t486;
+    let t526 = t29 * t486;
+    let t527 = t25 * t487;
+    let t528 = t29 * t497;
+    let t529 = t33 * t496;
+    let t530 = t33 * t495;
+    let t531 = t25 * t497;
+    let t532 = t25 * t496;
+    let t533 = t29 * t495;
+    let t534 = t176 * t500;
+    let t535 = t177 * t499;
+    let t536 = t177 * t498;
+    let t537 = t175 * t500;
+    let t538 = t175 * t499;
+    let t539 = t176 * t498;
+    let t540 = t29 * t500;
+    let t541 = t33 * t499;
+    let t542 = t33 * t498;
+    let t543 = t25 * t500;
+    let t544 = t25 * t499;
+    let t545 = t29 * t498;
+    let t69_f = fma(t189, t478, fma(t186, t482, fma(t185, t481, t184 * t480)));
+    let t70_f = fma(0.5, t508, fma(0.5, t507, fma(-t188, t479, t69_f)));
+    let t71_f = fma(-0.5, t517, fma(0.5, t516, fma(0.5, t509, t70_f)));
+    let t72_f = fma(0.5, t534, fma(-0.5, t529, fma(0.5, t528, t71_f)));
+    let t546 = fma(-0.5, t535, t72_f);
+    let t73_f = fma(t187, t479, fma(t186, t484, fma(t185, t483, t184 * t481)));
+    let t74_f = fma(0.5, t511, fma(0.5, t510, fma(-t189, t477, t73_f)));
+    let t75_f = fma(-0.5, t519, fma(0.5, t518, fma(0.5, t512, t74_f)));
+    let t76_f = fma(0.5, t536, fma(-0.5, t531, fma(0.5, t530, t75_f)));
+    let t547 = fma(-0.5, t537, t76_f);
+    let t77_f = fma(t188, t477, fma(t186, t485, fma(t185, t484, t184 * t482)));
+    let t78_f = fma(0.5, t514, fma(0.5, t513, fma(-t187, t478, t77_f)));
+    let t79_f = fma(-0.5, t521, fma(0.5, t520, fma(0.5, t515, t78_f)));
+    let t80_f = fma(0.5, t538, fma(-0.5, t533, fma(0.5, t532, t79_f)));
+    let t548 = fma(-0.5, t539, t80_f);
+    let t81_f = fma(-0.5, t524, fma(t186, t477, fma(-t184, t479, t188 * t476)));
+    let t549 = fma(-0.5, t543, fma(0.5, t542, fma(0.5, t525, t81_f)));
+    let t82_f = fma(0.5, t516, fma(0.5, t509, fma(0.5, t508, 0.5 * t507)));
+    let t83_f = fma(0.5, t529, fma(-0.5, t528, fma(-0.5, t517, t82_f)));
+    let t550 = fma(0.5, t535, fma(-0.5, t534, t83_f));
+    let t84_f = fma(0.5, t518, fma(0.5, t512, fma(0.5, t511, 0.5 * t510)));
+    let t85_f = fma(0.5, t531, fma(-0.5, t530, fma(-0.5, t519, t84_f)));
+    let t551 = fma(0.5, t537, fma(-0.5, t536, t85_f));
+    let t86_f = fma(0.5, t520, fma(0.5, t515, fma(0.5, t514, 0.5 * t513)));
+    let t87_f = fma(0.5, t533, fma(-0.5, t532, fma(-0.5, t521, t86_f)));
+    let t552 = fma(0.5, t539, fma(-0.5, t538, t87_f));
+    let t553 = fma(0.5, t541, fma(-0.5, t540, fma(-0.5, t522, 0.5 * t523)));
+    let t554 = fma(0.5, t543, fma(-0.5, t542, fma(-0.5, t524, 0.5 * t525)));
+    let t555 = fma(0.5, t545, fma(-0.5, t544, fma(-0.5, t526, 0.5 * t527)));
+    let t556 = p.m4 + t476;
+    let t557 = t155 + t477;
+    let t558 = t156 + t478;
+    let t559 = t157 + t479;
+    let t560 = t159 + t480;
+    let t561 = t160 + t481;
+    let t562 = t161 + t482;
+    let t563 = t162 + t483;
+    let t564 = t163 + t484;
+    let t565 = t164 + t485;
+    let t566 = t171 + t486;
+    let t567 = t172 + t487;
+    let t568 = t173 + t488;
+    let t569 = fma(-2.0 * t140, t171, fma(2.0, t174, fma(-2.0, t169, 2.0 * t168)))
+        + t489;
+    let t88_f = fma(-t130, t152, fma(t129, t153, fma(-t128, t151, t130 * t149)));
+    let t570 = fma(-t140, t172, fma(-t141, t171, t88_f)) + t490;
+    let t89_f = fma(-t130, t153, fma(t129, t154, fma(-t129, t149, t128 * t150)));
+    let t571 = fma(-t140, t173, fma(-t142, t171, t89_f)) + t491;
+    let t572 = fma(-2.0 * t141, t172, fma(2.0, t174, fma(-2.0, t170, 2.0 * t169)))
+        + t492;
+    let t90_f = fma(-t128, t154, fma(t130, t151, fma(-t129, t150, t128 * t152)));
+    let t573 = fma(-t141, t173, fma(-t142, t172, t90_f)) + t493;
+    let t574 = fma(-2.0 * t142, t173, fma(2.0, t174, fma(-2.0, t168, 2.0 * t170)))
+        + t494;
+    let t91_f = fma(t133, t156, fma(t130, t161, fma(t129, t160, t128 * t159)));
+    let t575 = fma(-t132, t157, t91_f) + t495;
+    let t92_f = fma(t131, t157, fma(t130, t163, fma(t129, t162, t128 * t160)));
+    let t576 = fma(-t133, t155, t92_f) + t496;
+    let t93_f = fma(t132, t155, fma(t130, t164, fma(t129, t163, t128 * t161)));
+    let t577 = fma(-t131, t156, t93_f) + t497;
+    let t578 = fma(t129, t157, fma(-t130, t156, p.m4 * t131)) + t498;
+    let t579 = fma(t130, t155, fma(-t128, t157, p.m4 * t132)) + t499;
+    let t580 = fma(t128, t156, fma(-t129, t155, p.m4 * t133)) + t500;
+    let t94_f = fma(t127, t558, fma(t34, t562, fma(t30, t561, t26 * t560)));
+    let t581 = fma(-t126, t559, t94_f);
+    let t95_f = fma(t125, t559, fma(t34, t564, fma(t30, t563, t26 * t561)));
+    let t582 = fma(-t127, t557, t95_f);
+    let t96_f = fma(t126, t557, fma(t34, t565, fma(t30, t564, t26 * t562)));
+    let t583 = fma(-t125, t558, t96_f);
+    let t584 = fma(t30, t559, fma(-t34, t558, t125 * t556));
+    let t585 = fma(t34, t557, fma(-t26, t559, t126 * t556));
+    let t586 = fma(t26, t558, fma(-t30, t557, t127 * t556));
+    let t587 = t26 * t569;
+    let t588 = t30 * t570;
+    let t589 = t34 * t571;
+    let t590 = t26 * t570;
+    let t591 = t30 * t572;
+    let t592 = t34 * t573;
+    let t593 = t26 * t571;
+    let t594 = t30 * t573;
+    let t595 = t34 * t574;
+    let t596 = t127 * t567;
+    let t597 = t126 * t568;
+    let t598 = t125 * t568;
+    let t599 = t127 * t566;
+    let t600 = t126 * t566;
+    let t601 = t125 * t567;
+    let t602 = t26 * t568;
+    let t603 = t34 * t566;
+    let t604 = t30 * t577;
+    let t605 = t34 * t576;
+    let t606 = t34 * t575;
+    let t607 = t26 * t577;
+    let t608 = t26 * t576;
+    let t609 = t30 * t575;
+    let t610 = t126 * t580;
+    let t611 = t127 * t579;
+    let t612 = t127 * t578;
+    let t613 = t125 * t580;
+    let t614 = t125 * t579;
+    let t615 = t126 * t578;
+    let t616 = t34 * t578;
+    let t617 = t26 * t580;
+    let t97_f = fma(t138, t557, fma(t136, t565, fma(t135, t564, t134 * t562)));
+    let t98_f = fma(0.5, t594, fma(0.5, t593, fma(-t137, t558, t97_f)));
+    let t99_f = fma(-0.5, t601, fma(0.5, t600, fma(0.5, t595, t98_f)));
+    let t100_f = fma(0.5, t614, fma(-0.5, t609, fma(0.5, t608, t99_f)));
+    let t618 = fma(-0.5, t615, t100_f);
+    let t101_f = fma(0.5, t596, fma(0.5, t589, fma(0.5, t588, 0.5 * t587)));
+    let t102_f = fma(0.5, t605, fma(-0.5, t604, fma(-0.5, t597, t101_f)));
+    let t619 = fma(0.5, t611, fma(-0.5, t610, t102_f));
+    let t103_f = fma(0.5, t598, fma(0.5, t592, fma(0.5, t591, 0.5 * t590)));
+    let t104_f = fma(0.5, t607, fma(-0.5, t606, fma(-0.5, t599, t103_f)));
+    let t620 = fma(0.5, t613, fma(-0.5, t612, t104_f));
+    let t105_f = fma(0.5, t600, fma(0.5, t595, fma(0.5, t594, 0.5 * t593)));
+    let t106_f = fma(0.5, t609, fma(-0.5, t608, fma(-0.5, t601, t105_f)));
+    let t621 = fma(0.5, t615, fma(-0.5, t614, t106_f));
+    let t622 = fma(0.5, t617, fma(-0.5, t616, fma(-0.5, t602, 0.5 * t603)));
+    let t623 = t105 + t557;
+    let t624 = t106 + t558;
+    let t625 = t107 + t559;
+    let t626 = t110 + t561;
+    let t627 = t111 + t562;
+    let t628 = t112 + t563;
+    let t629 = t113 + t564;
+    let t630 = t114 + t565;
+    let t631 = t121 + t566;
+    let t632 = t123 + t568;
+    let t107_f = fma(-t84, t103, fma(dq2, t104, fma(-dq2, t99, t83 * t100)));
+    let t633 = fma(-t91, t123, fma(-t93, t121, t107_f)) + t571;
+    let t108_f = fma(-t83, t104, fma(t84, t101, fma(-dq2, t100, t83 * t102)));
+    let t634 = fma(-t92, t123, fma(-t93, t122, t108_f)) + t573;
+    let t635 = fma(-2.0 * t93, t123, fma(2.0, t124, fma(-2.0, t118, 2.0 * t120))) + t574;
+    let t636 = fma(-t85, t107, fma(t84, t111, fma(dq2, t110, t83 * t109))) + t575;
+    let t637 = fma(t84, t113, fma(dq2, t112, t83 * t110)) + t576;
+    let t638 = fma(-t84, t106, dq2 * t107) + t578;
+    let t639 = fma(-dq2, t105, t83 * t106) + t580;
+    let t640 = fma(-t82, t625, fma(t22, t627, t16 * (t109 + t560)));
+    let t641 = fma(t22, t629, t16 * t626);
+    let t642 = fma(t82, t623, fma(t22, t630, t16 * t627));
+    let t109_f = fma(-t84, t102, fma(dq2, t103, fma(-t83, t101, t84 * t99)));
+    let t643 = t16 * (fma(-t91, t122, fma(-t92, t121, t109_f)) + t570);
+    let t644 = t22 * t634;
+    let t645 = t16 * t633;
+    let t646 = t22 * t635;
+    let t647 = t82 * t631;
+    let t648 = t22 * t636;
+    let t649 = t16 * (fma(t85, t105, fma(t84, t114, fma(dq2, t113, t83 * t111))) + t577);
+    let t650 = t16 * t637;
+    let t651 = t82 * t638;
+    let t110_f = fma(-t89, t624, fma(t88, t630, fma(t87, t629, t86 * t627)));
+    let t111_f = fma(0.5, t647, fma(0.5, t646, fma(0.5, t645, t110_f)));
+    let t652 = fma(-0.5, t651, fma(0.5, t650, t111_f));
+    let t112_f = fma(-0.5, t650, fma(0.5, t647, fma(0.5, t646, 0.5 * t645)));
+    let t653 = fma(0.5, t651, t112_f);
+    let t654 = fma(-p.c2z, t80, fma(-t68, t79, fma(-dq2, t70, dq1 * t71))) + t634;
+    let t655 = fma(dq1, t76, dq2 * t75) + t636;
+    let t656 = fma(t66, t76 + t627, fma(-0.5, t655, 0.5 * t654));
+    let t657 = fma(
+        -p.c1z,
+        p.m1 * p.c1z,
+        fma(p.m1, fma(p.c1z, p.c1z, fma(p.c1x, p.c1x, p.c1y * p.c1y)), p.i1zz),
+    )
+        + (fma(
+            -t68,
+            p.m2 * t68,
+            fma(t13, fma(p.i2yy, t13, t69), t12 * fma(p.i2xy, t13, p.i2xx * t12)) + t74,
+        ) + t630);
+    let t658 = 0.5
         * fma(
             2.0 * p.m1,
-            fma(t77, dq1 * t76, t76 * (-dq1 * t77)),
-            fma(-2.0 * t93, t123, fma(2.0, t124, fma(-2.0, t118, 2.0 * t120))) + t707,
+            fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
+            fma(-2.0 * t68, t80, fma(-2.0 * dq2, t71, 2.0 * t81)) + t635,
         );
-    let t789 = 1.0 / t787;
-    let t790 = t775 * t789;
-    let t791 = t716 * t789;
-    let t792 = t635 * t789;
-    let t793 = t553 * t789;
-    let t794 = t471 * t789;
-    let t795 = t389 * t789;
-    let t145_f = fma(t80, t777, fma(t79, t776, fma(t13, t774, t14 * t773)));
-    let t796 = fma(-t787 * t790, t790, t145_f);
-    let t797 = 1.0 / t796;
-    let t146_f = fma(t80, t718, fma(t79, t717, fma(t13, t715, t14 * t714)));
-    let t798 = t797 * fma(-t787 * t790, t791, t146_f);
-    let t147_f = fma(t80, t637, fma(t79, t636, fma(t13, t634, t14 * t633)));
-    let t799 = t797 * fma(-t787 * t790, t792, t147_f);
-    let t148_f = fma(t80, t555, fma(t79, t554, fma(t13, t552, t14 * t551)));
-    let t800 = t797 * fma(-t787 * t790, t793, t148_f);
-    let t149_f = fma(t80, t473, fma(t79, t472, fma(t13, t470, t14 * t469)));
-    let t801 = t797 * fma(-t787 * t790, t794, t149_f);
-    let t150_f = fma(t80, t391, fma(t79, t390, fma(t13, t388, t14 * t387)));
-    let t802 = t797 * fma(-t787 * t790, t795, t150_f);
-    let t151_f = fma(t125, t717, fma(t32, t716, fma(t28, t715, t24 * t714)));
-    let t152_f = fma(-t787 * t791, t791, fma(t127, t719, fma(t126, t718, t151_f)));
-    let t803 = fma(-t796 * t798, t798, t152_f);
-    let t804 = 1.0 / t803;
-    let t153_f = fma(t125, t636, fma(t32, t635, fma(t28, t634, t24 * t633)));
-    let t154_f = fma(-t787 * t791, t792, fma(t127, t638, fma(t126, t637, t153_f)));
-    let t805 = t804 * fma(-t796 * t798, t799, t154_f);
-    let t155_f = fma(t125, t554, fma(t32, t553, fma(t28, t552, t24 * t551)));
-    let t156_f = fma(-t787 * t791, t793, fma(t127, t556, fma(t126, t555, t155_f)));
-    let t806 = t804 * fma(-t796 * t798, t800, t156_f);
-    let t157_f = fma(t125, t472, fma(t32, t471, fma(t28, t470, t24 * t469)));
-    let t158_f = fma(-t787 * t791, t794, fma(t127, t474, fma(t126, t473, t157_f)));
-    let t807 = t804 * fma(-t796 * t798, t801, t158_f);
-    let t159_f = fma(t125, t390, fma(t32, t389, fma(t28, t388, t24 * t387)));
-    let t160_f = fma(-t787 * t791, t795, fma(t127, t392, fma(t126, t391, t159_f)));
-    let t808 = t804 * fma(-t796 * t798, t802, t160_f);
-    let t161_f = fma(t175, t636, fma(t44, t635, fma(t40, t634, t36 * t633)));
-    let t162_f = fma(-t787 * t792, t792, fma(t177, t638, fma(t176, t637, t161_f)));
-    let t809 = fma(-t803 * t805, t805, fma(-t796 * t799, t799, t162_f));
-    let t810 = 1.0 / t809;
-    let t163_f = fma(t175, t554, fma(t44, t553, fma(t40, t552, t36 * t551)));
-    let t164_f = fma(-t787 * t792, t793, fma(t177, t556, fma(t176, t555, t163_f)));
-    let t811 = t810 * fma(-t803 * t805, t806, fma(-t796 * t799, t800, t164_f));
-    let t165_f = fma(t175, t472, fma(t44, t471, fma(t40, t470, t36 * t469)));
-    let t166_f = fma(-t787 * t792, t794, fma(t177, t474, fma(t176, t473, t165_f)));
-    let t812 = t810 * fma(-t803 * t805, t807, fma(-t796 * t799, t801, t166_f));
-    let t167_f = fma(t175, t390, fma(t44, t389, fma(t40, t388, t36 * t387)));
-    let t168_f = fma(-t787 * t792, t795, fma(t177, t392, fma(t176, t391, t167_f)));
-    let t813 = t810 * fma(-t803 * t805, t808, fma(-t796 * t799, t802, t168_f));
-    let t169_f = fma(t225, t554, fma(t43, t553, fma(t39, t552, t35 * t551)));
-    let t170_f = fma(-t787 * t793, t793, fma(t227, t556, fma(t226, t555, t169_f)));
-    let t814 = fma(
-        -t809 * t811,
-        t811,
-        fma(-t803 * t806, t806, fma(-t796 * t800, t800, t170_f)),
-    );
-    let t815 = 1.0 / t814;
-    let t171_f = fma(t225, t472, fma(t43, t471, fma(t39, t470, t35 * t469)));
-    let t172_f = fma(-t787 * t793, t794, fma(t227, t474, fma(t226, t473, t171_f)));
-    let t816 = t815
-        * fma(
-            -t809 * t811,
-            t812,
-            fma(-t803 * t806, t807, fma(-t796 * t800, t801, t172_f)),
-        );
-    let t173_f = fma(t225, t390, fma(t43, t389, fma(t39, t388, t35 * t387)));
-    let t174_f = fma(-t787 * t793, t795, fma(t227, t392, fma(t226, t391, t173_f)));
-    let t817 = t815
-        * fma(
-            -t809 * t811,
-            t813,
-            fma(-t803 * t806, t808, fma(-t796 * t800, t802, t174_f)),
-        );
-    let t175_f = fma(t275, t472, fma(t63, t471, fma(t60, t470, t57 * t469)));
-    let t176_f = fma(-t787 * t794, t794, fma(t277, t474, fma(t276, t473, t175_f)));
-    let t177_f = fma(
-        -t809 * t812,
-        t812,
-        fma(-t803 * t807, t807, fma(-t796 * t801, t801, t176_f)),
-    );
-    let t818 = fma(-t814 * t816, t816, t177_f);
-    let t819 = 1.0 / t818;
-    let t178_f = fma(
-        -t796 * t801,
-        t802,
+    let t659 = 1.0 / t657;
+    let t660 = (fma(-t68, t73, fma(p.i2yz, t13, p.i2xz * t12)) + t629) * t659;
+    let t661 = t642 * t659;
+    let t662 = t583 * t659;
+    let t663 = t503 * t659;
+    let t664 = t421 * t659;
+    let t665 = t339 * t659;
+    let t666 = fma(-t657 * t660, t660, fma(-p.c2z, t73, p.i2zz + t74) + t628);
+    let t667 = 1.0 / t666;
+    let t668 = t667 * fma(-t657 * t660, t661, t641);
+    let t669 = t667 * fma(-t657 * t660, t662, t582);
+    let t670 = t667 * fma(-t657 * t660, t663, t502);
+    let t671 = t667 * fma(-t657 * t660, t664, t420);
+    let t672 = t667 * fma(-t657 * t660, t665, t338);
+    let t113_f = fma(
+        -t657 * t661,
+        t661,
         fma(
-            -t787 * t794,
-            t795,
+            t82,
+            fma(t22, t623, fma(-t16, t625, t82 * (p.m3 + t556))),
+            fma(t22, t642, t16 * t640),
+        ),
+    );
+    let t673 = fma(-t666 * t668, t668, t113_f);
+    let t674 = 1.0 / t673;
+    let t114_f = fma(-t657 * t661, t662, fma(t82, t585, fma(t22, t583, t16 * t581)));
+    let t675 = t674 * fma(-t666 * t668, t669, t114_f);
+    let t115_f = fma(-t657 * t661, t663, fma(t82, t505, fma(t22, t503, t16 * t501)));
+    let t676 = t674 * fma(-t666 * t668, t670, t115_f);
+    let t116_f = fma(-t657 * t661, t664, fma(t82, t423, fma(t22, t421, t16 * t419)));
+    let t677 = t674 * fma(-t666 * t668, t671, t116_f);
+    let t117_f = fma(-t657 * t661, t665, fma(t82, t341, fma(t22, t339, t16 * t337)));
+    let t678 = t674 * fma(-t666 * t668, t672, t117_f);
+    let t118_f = fma(t125, t584, fma(t34, t583, fma(t30, t582, t26 * t581)));
+    let t119_f = fma(-t657 * t662, t662, fma(t127, t586, fma(t126, t585, t118_f)));
+    let t679 = fma(-t673 * t675, t675, fma(-t666 * t669, t669, t119_f));
+    let t680 = 1.0 / t679;
+    let t120_f = fma(t125, t504, fma(t34, t503, fma(t30, t502, t26 * t501)));
+    let t121_f = fma(-t657 * t662, t663, fma(t127, t506, fma(t126, t505, t120_f)));
+    let t681 = t680 * fma(-t673 * t675, t676, fma(-t666 * t669, t670, t121_f));
+    let t122_f = fma(t125, t422, fma(t34, t421, fma(t30, t420, t26 * t419)));
+    let t123_f = fma(-t657 * t662, t664, fma(t127, t424, fma(t126, t423, t122_f)));
+    let t682 = t680 * fma(-t673 * t675, t677, fma(-t666 * t669, t671, t123_f));
+    let t124_f = fma(t125, t340, fma(t34, t339, fma(t30, t338, t26 * t337)));
+    let t125_f = fma(-t657 * t662, t665, fma(t127, t342, fma(t126, t341, t124_f)));
+    let t683 = t680 * fma(-t673 * t675, t678, fma(-t666 * t669, t672, t125_f));
+    let t126_f = fma(t175, t504, fma(t33, t503, fma(t29, t502, t25 * t501)));
+    let t127_f = fma(-t657 * t663, t663, fma(t177, t506, fma(t176, t505, t126_f)));
+    let t684 = fma(
+        -t679 * t681,
+        t681,
+        fma(-t673 * t676, t676, fma(-t666 * t670, t670, t127_f)),
+    );
+    let t685 = 1.0 / t684;
+    let t128_f = fma(t175, t422, fma(t33, t421, fma(t29, t420, t25 * t419)));
+    let t129_f = fma(-t657 * t663, t664, fma(t177, t424, fma(t176, t423, t128_f)));
+    let t686 = t685
+        * fma(
+            -t679 * t681,
+            t682,
+            fma(-t673 * t676, t677, fma(-t666 * t670, t671, t129_f)),
+        );
+    let t130_f = fma(t175, t340, fma(t33, t339, fma(t29, t338, t25 * t337)));
+    let t131_f = fma(-t657 * t663, t665, fma(t177, t342, fma(t176, t341, t130_f)));
+    let t687 = t685
+        * fma(
+            -t679 * t681,
+            t683,
+            fma(-t673 * t676, t678, fma(-t666 * t670, t672, t131_f)),
+        );
+    let t132_f = fma(t225, t422, fma(t53, t421, fma(t50, t420, t47 * t419)));
+    let t133_f = fma(-t657 * t664, t664, fma(t227, t424, fma(t226, t423, t132_f)));
+    let t134_f = fma(
+        -t679 * t682,
+        t682,
+        fma(-t673 * t677, t677, fma(-t666 * t671, t671, t133_f)),
+    );
+    let t688 = fma(-t684 * t686, t686, t134_f);
+    let t689 = 1.0 / t688;
+    let t135_f = fma(
+        -t666 * t671,
+        t672,
+        fma(
+            -t657 * t664,
+            t665,
             fma(
-                t12,
+                t10,
                 fma(-p.m7 * p.c7x, p.c7z, p.i7xz),
-                t11 * fma(-p.m7 * p.c7y, p.c7z, p.i7yz),
+                t9 * fma(-p.m7 * p.c7y, p.c7z, p.i7yz),
             ),
         ),
     );
-    let t820 = t819
+    let t690 = t689
         * fma(
-            -t814 * t816,
-            t817,
-            fma(-t809 * t812, t813, fma(-t803 * t807, t808, t178_f)),
+            -t684 * t686,
+            t687,
+            fma(-t679 * t682, t683, fma(-t673 * t677, t678, t135_f)),
         );
-    let t179_f = fma(
-        -t796 * t802,
-        t802,
-        fma(-t787 * t795, t795, fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz)),
+    let t136_f = fma(
+        -t666 * t672,
+        t672,
+        fma(-t657 * t665, t665, fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz)),
     );
-    let t180_f = fma(
-        -t814 * t817,
-        t817,
-        fma(-t809 * t813, t813, fma(-t803 * t808, t808, t179_f)),
+    let t137_f = fma(
+        -t684 * t687,
+        t687,
+        fma(-t679 * t683, t683, fma(-t673 * t678, t678, t136_f)),
     );
-    let t821 = 1.0 / fma(-t818 * t820, t820, t180_f);
-    let t822 = -t790;
-    let t823 = fma(-t798, t822, -t791);
-    let t824 = -t798;
-    let t825 = fma(-t805, t823, fma(-t799, t822, -t792));
-    let t826 = fma(-t805, t824, -t799);
-    let t827 = -t805;
-    let t828 = fma(-t811, t825, fma(-t806, t823, fma(-t800, t822, -t793)));
-    let t829 = fma(-t811, t826, fma(-t806, t824, -t800));
-    let t830 = fma(-t811, t827, -t806);
-    let t831 = -t811;
-    let t181_f = fma(-t812, t825, fma(-t807, t823, fma(-t801, t822, -t794)));
-    let t832 = fma(-t816, t828, t181_f);
-    let t833 = fma(-t816, t829, fma(-t812, t826, fma(-t807, t824, -t801)));
-    let t834 = fma(-t816, t830, fma(-t812, t827, -t807));
-    let t835 = fma(-t816, t831, -t812);
-    let t836 = -t816;
-    let t182_f = fma(-t813, t825, fma(-t808, t823, fma(-t802, t822, -t795)));
-    let t837 = fma(-t820, t832, fma(-t817, t828, t182_f));
-    let t183_f = fma(-t817, t829, fma(-t813, t826, fma(-t808, t824, -t802)));
-    let t838 = fma(-t820, t833, t183_f);
-    let t839 = fma(-t820, t834, fma(-t817, t830, fma(-t813, t827, -t808)));
-    let t840 = fma(-t820, t835, fma(-t817, t831, -t813));
-    let t841 = fma(-t820, t836, -t817);
-    let t842 = -t820;
-    let t184_f = fma(
-        t815 * t828,
-        t829,
-        fma(t810 * t825, t826, fma(t804 * t823, t824, t797 * t822)),
+    let t691 = 1.0 / fma(-t688 * t690, t690, t137_f);
+    let t692 = -t660;
+    let t693 = fma(-t668, t692, -t661);
+    let t694 = -t668;
+    let t695 = fma(-t675, t693, fma(-t669, t692, -t662));
+    let t696 = fma(-t675, t694, -t669);
+    let t697 = -t675;
+    let t698 = fma(-t681, t695, fma(-t676, t693, fma(-t670, t692, -t663)));
+    let t699 = fma(-t681, t696, fma(-t676, t694, -t670));
+    let t700 = fma(-t681, t697, -t676);
+    let t701 = -t681;
+    let t138_f = fma(-t682, t695, fma(-t677, t693, fma(-t671, t692, -t664)));
+    let t702 = fma(-t686, t698, t138_f);
+    let t703 = fma(-t686, t699, fma(-t682, t696, fma(-t677, t694, -t671)));
+    let t704 = fma(-t686, t700, fma(-t682, t697, -t677));
+    let t705 = fma(-t686, t701, -t682);
+    let t706 = -t686;
+    let t139_f = fma(-t683, t695, fma(-t678, t693, fma(-t672, t692, -t665)));
+    let t707 = fma(-t690, t702, fma(-t687, t698, t139_f));
+    let t140_f = fma(-t687, t699, fma(-t683, t696, fma(-t678, t694, -t672)));
+    let t708 = fma(-t690, t703, t140_f);
+    let t709 = fma(-t690, t704, fma(-t687, t700, fma(-t683, t697, -t678)));
+    let t710 = fma(-t690, t705, fma(-t687, t701, -t683));
+    let t711 = fma(-t690, t706, -t687);
+    let t712 = -t690;
+    let t141_f = fma(
+        t685 * t698,
+        t699,
+        fma(t680 * t695, t696, fma(t674 * t693, t694, t667 * t692)),
     );
-    let t843 = fma(t821 * t837, t838, fma(t819 * t832, t833, t184_f));
-    let t185_f = fma(
-        t819 * t832,
-        t834,
-        fma(t815 * t828, t830, fma(t810 * t825, t827, t804 * t823)),
+    let t713 = fma(t691 * t707, t708, fma(t689 * t702, t703, t141_f));
+    let t142_f = fma(
+        t689 * t702,
+        t704,
+        fma(t685 * t698, t700, fma(t680 * t695, t697, t674 * t693)),
     );
-    let t844 = fma(t821 * t837, t839, t185_f);
-    let t845 = fma(
-        t821 * t837,
-        t840,
-        fma(t819 * t832, t835, fma(t815 * t828, t831, t810 * t825)),
+    let t714 = fma(t691 * t707, t709, t142_f);
+    let t715 = fma(
+        t691 * t707,
+        t710,
+        fma(t689 * t702, t705, fma(t685 * t698, t701, t680 * t695)),
     );
-    let t846 = fma(t821 * t837, t841, fma(t819 * t832, t836, t815 * t828));
-    let t847 = fma(t821 * t837, t842, t819 * t832);
-    let t848 = t821 * t837;
-    let t186_f = fma(
-        t819 * t833,
-        t834,
-        fma(t815 * t829, t830, fma(t810 * t826, t827, t804 * t824)),
+    let t716 = fma(t691 * t707, t711, fma(t689 * t702, t706, t685 * t698));
+    let t717 = fma(t691 * t707, t712, t689 * t702);
+    let t718 = t691 * t707;
+    let t143_f = fma(
+        t689 * t703,
+        t704,
+        fma(t685 * t699, t700, fma(t680 * t696, t697, t674 * t694)),
     );
-    let t849 = fma(t821 * t838, t839, t186_f);
-    let t850 = fma(
-        t821 * t838,
-        t840,
-        fma(t819 * t833, t835, fma(t815 * t829, t831, t810 * t826)),
+    let t719 = fma(t691 * t708, t709, t143_f);
+    let t720 = fma(
+        t691 * t708,
+        t710,
+        fma(t689 * t703, t705, fma(t685 * t699, t701, t680 * t696)),
     );
-    let t851 = fma(t821 * t838, t841, fma(t819 * t833, t836, t815 * t829));
-    let t852 = fma(t821 * t838, t842, t819 * t833);
-    let t853 = t821 * t838;
-    let t854 = fma(
-        t821 * t839,
-        t840,
-        fma(t819 * t834, t835, fma(t815 * t830, t831, t810 * t827)),
+    let t721 = fma(t691 * t708, t711, fma(t689 * t703, t706, t685 * t699));
+    let t722 = fma(t691 * t708, t712, t689 * t703);
+    let t723 = t691 * t708;
+    let t724 = fma(
+        t691 * t709,
+        t710,
+        fma(t689 * t704, t705, fma(t685 * t700, t701, t680 * t697)),
     );
-    let t855 = fma(t821 * t839, t841, fma(t819 * t834, t836, t815 * t830));
-    let t856 = fma(t821 * t839, t842, t819 * t834);
-    let t857 = t821 * t839;
-    let t858 = fma(t821 * t840, t841, fma(t819 * t835, t836, t815 * t831));
-    let t859 = fma(t821 * t840, t842, t819 * t835);
-    let t860 = t821 * t840;
-    let t861 = fma(t821 * t841, t842, t819 * t836);
-    let t862 = t821 * t841;
-    let t863 = t821 * t842;
-    let t187_f = fma(-0.5, t781, fma(0.5, t780, fma(0.5, t779, 0.5 * t778)));
-    let t188_f = fma(-0.5, t784, fma(0.5, t783, fma(-0.5, t782, t187_f)));
-    let t864 = fma(-t788, t790, fma(0.5, t785, t188_f));
-    let t865 = fma(-t798, t864, fma(-t788, t791, t758));
-    let t866 = fma(-t805, t865, fma(-t799, t864, fma(-t788, t792, t685)));
-    let t189_f = fma(-t806, t865, fma(-t800, t864, fma(-t788, t793, t604)));
-    let t867 = fma(-t811, t866, t189_f);
-    let t190_f = fma(-t807, t865, fma(-t801, t864, fma(-t788, t794, t522)));
-    let t868 = fma(-t816, t867, fma(-t812, t866, t190_f));
-    let t191_f = fma(-t808, t865, fma(-t802, t864, fma(-t788, t795, t440)));
-    let t869 = t821 * fma(-t820, t868, fma(-t817, t867, fma(-t813, t866, t191_f)));
-    let t870 = fma(-t820, t869, t819 * t868);
-    let t871 = fma(-t817, t869, fma(-t816, t870, t815 * t867));
-    let t872 = fma(-t813, t869, fma(-t812, t870, fma(-t811, t871, t810 * t866)));
-    let t192_f = fma(-t807, t870, fma(-t806, t871, fma(-t805, t872, t804 * t865)));
-    let t873 = fma(-t808, t869, t192_f);
-    let t193_f = fma(-t800, t871, fma(-t799, t872, fma(-t798, t873, t797 * t864)));
-    let t874 = fma(-t802, t869, fma(-t801, t870, t193_f));
-    let t194_f = fma(
-        -0.5 * t13,
-        t771,
+    let t725 = fma(t691 * t709, t711, fma(t689 * t704, t706, t685 * t700));
+    let t726 = fma(t691 * t709, t712, t689 * t704);
+    let t727 = t691 * t709;
+    let t728 = fma(t691 * t710, t711, fma(t689 * t705, t706, t685 * t701));
+    let t729 = fma(t691 * t710, t712, t689 * t705);
+    let t730 = t691 * t710;
+    let t731 = fma(t691 * t711, t712, t689 * t706);
+    let t732 = t691 * t711;
+    let t733 = t691 * t712;
+    let t734 = fma(-t658, t660, fma(0.5, t655, 0.5 * t654));
+    let t735 = fma(-t668, t734, fma(-t658, t661, t653));
+    let t736 = fma(-t675, t735, fma(-t669, t734, fma(-t658, t662, t621)));
+    let t144_f = fma(-t676, t735, fma(-t670, t734, fma(-t658, t663, t552)));
+    let t737 = fma(-t681, t736, t144_f);
+    let t145_f = fma(-t677, t735, fma(-t671, t734, fma(-t658, t664, t472)));
+    let t738 = fma(-t686, t737, fma(-t682, t736, t145_f));
+    let t146_f = fma(-t678, t735, fma(-t672, t734, fma(-t658, t665, t390)));
+    let t739 = t691 * fma(-t690, t738, fma(-t687, t737, fma(-t683, t736, t146_f)));
+    let t740 = fma(-t690, t739, t689 * t738);
+    let t741 = fma(-t687, t739, fma(-t686, t740, t685 * t737));
+    let t742 = fma(-t683, t739, fma(-t682, t740, fma(-t681, t741, t680 * t736)));
+    let t147_f = fma(-t677, t740, fma(-t676, t741, fma(-t675, t742, t674 * t735)));
+    let t743 = fma(-t678, t739, t147_f);
+    let t148_f = fma(-t670, t741, fma(-t669, t742, fma(-t668, t743, t667 * t734)));
+    let t744 = fma(-t672, t739, fma(-t671, t740, t148_f));
+    let t745 = fma(
+        -t656,
+        t660,
         fma(
-            -0.5 * t80,
-            t769,
+            0.5,
+            fma(-2.0 * p.c2z, t79, fma(2.0, t81, 2.0 * dq1 * t70))
+                + (fma(-2.0 * t92, t122, fma(2.0, t124, fma(-2.0, t120, 2.0 * t119)))
+                    + t572),
+            t66 * (t75 + t626),
+        ),
+    );
+    let t746 = fma(
+        -t668,
+        t745,
+        fma(
+            -t656,
+            t661,
+            fma(t66, t640, fma(0.5, t649, fma(-0.5, t648, fma(0.5, t644, 0.5 * t643)))),
+        ),
+    );
+    let t149_f = fma(-t669, t745, fma(-t656, t662, fma(t66, t581, t620)));
+    let t747 = fma(-t675, t746, t149_f);
+    let t150_f = fma(-t670, t745, fma(-t656, t663, fma(t66, t501, t551)));
+    let t748 = fma(-t681, t747, fma(-t676, t746, t150_f));
+    let t151_f = fma(-t671, t745, fma(-t656, t664, fma(t66, t419, t471)));
+    let t749 = fma(-t686, t748, fma(-t682, t747, fma(-t677, t746, t151_f)));
+    let t152_f = fma(-t672, t745, fma(-t656, t665, fma(t66, t337, t389)));
+    let t153_f = fma(-t687, t748, fma(-t683, t747, fma(-t678, t746, t152_f)));
+    let t750 = t691 * fma(-t690, t749, t153_f);
+    let t751 = fma(-t690, t750, t689 * t749);
+    let t752 = fma(-t687, t750, fma(-t686, t751, t685 * t748));
+    let t753 = fma(-t683, t750, fma(-t682, t751, fma(-t681, t752, t680 * t747)));
+    let t154_f = fma(-t677, t751, fma(-t676, t752, fma(-t675, t753, t674 * t746)));
+    let t754 = fma(-t678, t750, t154_f);
+    let t155_f = fma(-t670, t752, fma(-t669, t753, fma(-t668, t754, t667 * t745)));
+    let t755 = fma(-t672, t750, fma(-t671, t751, t155_f));
+    let t156_f = fma(t89, t625, fma(t88, t629, fma(t87, t628, t86 * t626)));
+    let t157_f = fma(0.5, t644, fma(0.5, t643, fma(-t90, t623, t156_f)));
+    let t756 = fma(-t652, t660, fma(-0.5, t649, fma(0.5, t648, t157_f)));
+    let t158_f = fma(
+        0.5 * t22,
+        t637,
+        fma(
+            -0.5 * t82,
+            t632,
             fma(
-                0.5 * t13,
-                t770,
-                0.5 * t14
+                0.5 * t22,
+                t633,
+                0.5 * t16
                     * (fma(-2.0 * t91, t121, fma(2.0, t124, fma(-2.0, t119, 2.0 * t118)))
-                        + t702),
+                        + t569),
             ),
         ),
     );
-    let t195_f = fma(
-        0.5 * t14,
-        t771,
+    let t159_f = fma(t89, -t22 * t624, fma(t88, t642, fma(t87, t641, t86 * t640)));
+    let t160_f = fma(
+        t22,
+        t653,
+        fma(t16, fma(-0.5 * t82, t639, t158_f), fma(t90, t16 * t624, t159_f)),
+    );
+    let t757 = fma(
+        -t668,
+        t756,
         fma(
-            0.5 * t79,
-            t769,
+            -t652,
+            t661,
             fma(
-                0.5 * t13,
-                fma(-2.0 * t92, t122, fma(2.0, t124, fma(-2.0, t120, 2.0 * t119)))
-                    + t705,
-                0.5 * t14 * t770,
+                t82,
+                fma(
+                    0.5 * t16,
+                    t639,
+                    fma(-0.5 * t22, t638, fma(-0.5 * t16, t632, 0.5 * t22 * t631)),
+                ),
+                t160_f,
             ),
         ),
     );
-    let t196_f = fma(t88, t776, fma(t87, t775, fma(t86, t774, t85 * t773)));
-    let t197_f = fma(
-        t14,
-        fma(-0.5 * t80, t772, t194_f),
-        fma(t90, fma(-t13, t762, t14 * t763), fma(t89, t777, t196_f)),
-    );
-    let t198_f = fma(
-        t80,
-        fma(-0.5 * t14, t769, 0.5 * t14 * t772),
+    let t161_f = fma(t89, t584, fma(t88, t583, fma(t87, t582, t86 * t581)));
+    let t162_f = fma(t22, t621, fma(t16, t619, fma(t90, t586, t161_f)));
+    let t163_f = fma(-t669, t756, fma(-t652, t662, fma(t82, t622, t162_f)));
+    let t758 = fma(-t675, t757, t163_f);
+    let t164_f = fma(t89, t504, fma(t88, t503, fma(t87, t502, t86 * t501)));
+    let t165_f = fma(t22, t552, fma(t16, t550, fma(t90, t506, t164_f)));
+    let t166_f = fma(-t670, t756, fma(-t652, t663, fma(t82, t554, t165_f)));
+    let t759 = fma(-t681, t758, fma(-t676, t757, t166_f));
+    let t167_f = fma(t89, t422, fma(t88, t421, fma(t87, t420, t86 * t419)));
+    let t168_f = fma(t22, t472, fma(t16, t470, fma(t90, t424, t167_f)));
+    let t169_f = fma(-t671, t756, fma(-t652, t664, fma(t82, t474, t168_f)));
+    let t760 = fma(-t686, t759, fma(-t682, t758, fma(-t677, t757, t169_f)));
+    let t170_f = fma(t89, t340, fma(t88, t339, fma(t87, t338, t86 * t337)));
+    let t171_f = fma(t22, t390, fma(t16, t388, fma(t90, t342, t170_f)));
+    let t172_f = fma(-t672, t756, fma(-t652, t665, fma(t82, t392, t171_f)));
+    let t173_f = fma(-t687, t759, fma(-t683, t758, fma(-t678, t757, t172_f)));
+    let t761 = t691 * fma(-t690, t760, t173_f);
+    let t762 = fma(-t690, t761, t689 * t760);
+    let t763 = fma(-t687, t761, fma(-t686, t762, t685 * t759));
+    let t764 = fma(-t683, t761, fma(-t682, t762, fma(-t681, t763, t680 * t758)));
+    let t174_f = fma(-t677, t762, fma(-t676, t763, fma(-t675, t764, t674 * t757)));
+    let t765 = fma(-t678, t761, t174_f);
+    let t175_f = fma(-t670, t763, fma(-t669, t764, fma(-t668, t765, t667 * t756)));
+    let t766 = fma(-t672, t761, fma(-t671, t762, t175_f));
+    let t176_f = fma(t137, t559, fma(t136, t564, fma(t135, t563, t134 * t561)));
+    let t177_f = fma(0.5, t591, fma(0.5, t590, fma(-t139, t557, t176_f)));
+    let t178_f = fma(-0.5, t599, fma(0.5, t598, fma(0.5, t592, t177_f)));
+    let t179_f = fma(0.5, t612, fma(-0.5, t607, fma(0.5, t606, t178_f)));
+    let t767 = fma(-t618, t660, fma(-0.5, t613, t179_f));
+    let t180_f = fma(t139, t558, fma(t136, t562, fma(t135, t561, t134 * t560)));
+    let t181_f = fma(0.5, t588, fma(0.5, t587, fma(-t138, t559, t180_f)));
+    let t182_f = fma(-0.5, t597, fma(0.5, t596, fma(0.5, t589, t181_f)));
+    let t183_f = fma(0.5, t610, fma(-0.5, t605, fma(0.5, t604, t182_f)));
+    let t184_f = fma(-0.5, t602, fma(t136, t557, fma(-t134, t559, t138 * t556)));
+    let t185_f = fma(
+        -t618,
+        t661,
         fma(
-            t79,
-            fma(-0.5 * t13, t772, 0.5 * t13 * t769),
-            fma(t13, fma(0.5 * t79, t772, t195_f), t197_f),
+            t82,
+            fma(-0.5, t617, fma(0.5, t616, fma(0.5, t603, t184_f))),
+            fma(t22, t618, t16 * fma(-0.5, t611, t183_f)),
         ),
     );
-    let t875 = fma(-t786, t790, t198_f);
-    let t199_f = fma(t88, t717, fma(t87, t716, fma(t86, t715, t85 * t714)));
-    let t200_f = fma(t14, t756, fma(t90, t719, fma(t89, t718, t199_f)));
-    let t201_f = fma(t80, t760, fma(t79, t759, fma(t13, t757, t200_f)));
-    let t876 = fma(-t798, t875, fma(-t786, t791, t201_f));
-    let t202_f = fma(t88, t636, fma(t87, t635, fma(t86, t634, t85 * t633)));
-    let t203_f = fma(t14, t683, fma(t90, t638, fma(t89, t637, t202_f)));
-    let t204_f = fma(t80, t687, fma(t79, t686, fma(t13, t684, t203_f)));
-    let t877 = fma(-t805, t876, fma(-t799, t875, fma(-t786, t792, t204_f)));
-    let t205_f = fma(t88, t554, fma(t87, t553, fma(t86, t552, t85 * t551)));
-    let t206_f = fma(t14, t602, fma(t90, t556, fma(t89, t555, t205_f)));
-    let t207_f = fma(t80, t606, fma(t79, t605, fma(t13, t603, t206_f)));
-    let t208_f = fma(-t806, t876, fma(-t800, t875, fma(-t786, t793, t207_f)));
-    let t878 = fma(-t811, t877, t208_f);
-    let t209_f = fma(t88, t472, fma(t87, t471, fma(t86, t470, t85 * t469)));
-    let t210_f = fma(t14, t520, fma(t90, t474, fma(t89, t473, t209_f)));
-    let t211_f = fma(t80, t524, fma(t79, t523, fma(t13, t521, t210_f)));
-    let t212_f = fma(-t807, t876, fma(-t801, t875, fma(-t786, t794, t211_f)));
-    let t879 = fma(-t816, t878, fma(-t812, t877, t212_f));
-    let t213_f = fma(t88, t390, fma(t87, t389, fma(t86, t388, t85 * t387)));
-    let t214_f = fma(t14, t438, fma(t90, t392, fma(t89, t391, t213_f)));
-    let t215_f = fma(t80, t442, fma(t79, t441, fma(t13, t439, t214_f)));
-    let t216_f = fma(-t808, t876, fma(-t802, t875, fma(-t786, t795, t215_f)));
-    let t880 = t821 * fma(-t820, t879, fma(-t817, t878, fma(-t813, t877, t216_f)));
-    let t881 = fma(-t820, t880, t819 * t879);
-    let t882 = fma(-t817, t880, fma(-t816, t881, t815 * t878));
-    let t883 = fma(-t813, t880, fma(-t812, t881, fma(-t811, t882, t810 * t877)));
-    let t217_f = fma(-t807, t881, fma(-t806, t882, fma(-t805, t883, t804 * t876)));
-    let t884 = fma(-t808, t880, t217_f);
-    let t218_f = fma(-t800, t882, fma(-t799, t883, fma(-t798, t884, t797 * t875)));
-    let t885 = fma(-t802, t880, fma(-t801, t881, t218_f));
-    let t219_f = fma(t139, t691, fma(t136, t695, fma(t135, t694, t134 * t693)));
-    let t220_f = fma(0.5, t721, fma(0.5, t720, fma(-t138, t692, t219_f)));
-    let t221_f = fma(-0.5, t730, fma(0.5, t729, fma(0.5, t722, t220_f)));
-    let t222_f = fma(0.5, t745, fma(-0.5, t740, fma(0.5, t739, t221_f)));
-    let t223_f = fma(t137, t692, fma(t136, t697, fma(t135, t696, t134 * t694)));
-    let t224_f = fma(0.5, t724, fma(0.5, t723, fma(-t139, t690, t223_f)));
-    let t225_f = fma(-0.5, t732, fma(0.5, t731, fma(0.5, t725, t224_f)));
-    let t226_f = fma(0.5, t747, fma(-0.5, t742, fma(0.5, t741, t225_f)));
-    let t227_f = fma(-0.5, t735, fma(t135, t692, fma(-t136, t691, t137 * t689)));
-    let t228_f = fma(-0.5, t737, fma(t136, t690, fma(-t134, t692, t138 * t689)));
-    let t229_f = fma(
-        t80,
-        fma(-0.5, t754, fma(0.5, t753, fma(0.5, t738, t228_f))),
+    let t768 = fma(-t668, t767, t185_f);
+    let t186_f = fma(t137, t584, fma(t136, t583, fma(t135, t582, t134 * t581)));
+    let t187_f = fma(t26, t619, fma(t139, t586, fma(t138, t585, t186_f)));
+    let t188_f = fma(
+        t125,
         fma(
-            t79,
-            fma(-0.5, t752, fma(0.5, t751, fma(0.5, t736, t227_f))),
-            fma(t13, fma(-0.5, t748, t226_f), t14 * fma(-0.5, t746, t222_f)),
+            0.5 * t34,
+            t579,
+            fma(-0.5 * t30, t580, fma(-0.5 * t34, t567, 0.5 * t30 * t568)),
         ),
+        fma(t34, t621, fma(t30, t620, t187_f)),
     );
-    let t886 = fma(-t755, t790, t229_f);
-    let t230_f = fma(t137, t717, fma(t136, t716, fma(t135, t715, t134 * t714)));
-    let t231_f = fma(t24, t756, fma(t139, t719, fma(t138, t718, t230_f)));
-    let t232_f = fma(t125, t759, fma(t32, t758, fma(t28, t757, t231_f)));
-    let t233_f = fma(
-        -t755,
-        t791,
+    let t189_f = fma(
+        -t618,
+        t662,
         fma(
             t127,
             fma(
-                0.5 * t28,
-                t711,
-                fma(-0.5 * t24, t712, fma(-0.5 * t28, t699, 0.5 * t24 * t700)),
+                0.5 * t30,
+                t578,
+                fma(-0.5 * t26, t579, fma(-0.5 * t30, t566, 0.5 * t26 * t567)),
             ),
-            fma(t126, t760, t232_f),
+            fma(t126, t622, t188_f),
         ),
     );
-    let t887 = fma(-t798, t886, t233_f);
-    let t234_f = fma(t137, t636, fma(t136, t635, fma(t135, t634, t134 * t633)));
-    let t235_f = fma(t24, t683, fma(t139, t638, fma(t138, t637, t234_f)));
-    let t236_f = fma(t125, t686, fma(t32, t685, fma(t28, t684, t235_f)));
-    let t237_f = fma(-t755, t792, fma(t127, t688, fma(t126, t687, t236_f)));
-    let t888 = fma(-t805, t887, fma(-t799, t886, t237_f));
-    let t238_f = fma(t137, t554, fma(t136, t553, fma(t135, t552, t134 * t551)));
-    let t239_f = fma(t24, t602, fma(t139, t556, fma(t138, t555, t238_f)));
-    let t240_f = fma(t125, t605, fma(t32, t604, fma(t28, t603, t239_f)));
-    let t241_f = fma(-t755, t793, fma(t127, t607, fma(t126, t606, t240_f)));
-    let t889 = fma(-t811, t888, fma(-t806, t887, fma(-t800, t886, t241_f)));
-    let t242_f = fma(t137, t472, fma(t136, t471, fma(t135, t470, t134 * t469)));
-    let t243_f = fma(t24, t520, fma(t139, t474, fma(t138, t473, t242_f)));
-    let t244_f = fma(t125, t523, fma(t32, t522, fma(t28, t521, t243_f)));
-    let t245_f = fma(-t755, t794, fma(t127, t525, fma(t126, t524, t244_f)));
-    let t246_f = fma(-t812, t888, fma(-t807, t887, fma(-t801, t886, t245_f)));
-    let t890 = fma(-t816, t889, t246_f);
-    let t247_f = fma(t137, t390, fma(t136, t389, fma(t135, t388, t134 * t387)));
-    let t248_f = fma(t24, t438, fma(t139, t392, fma(t138, t391, t247_f)));
-    let t249_f = fma(t125, t441, fma(t32, t440, fma(t28, t439, t248_f)));
-    let t250_f = fma(-t755, t795, fma(t127, t443, fma(t126, t442, t249_f)));
-    let t251_f = fma(-t813, t888, fma(-t808, t887, fma(-t802, t886, t250_f)));
-    let t891 = t821 * fma(-t820, t890, fma(-t817, t889, t251_f));
-    let t892 = fma(-t820, t891, t819 * t890);
-    let t893 = fma(-t817, t891, fma(-t816, t892, t815 * t889));
-    let t894 = fma(-t813, t891, fma(-t812, t892, fma(-t811, t893, t810 * t888)));
-    let t252_f = fma(-t807, t892, fma(-t806, t893, fma(-t805, t894, t804 * t887)));
-    let t895 = fma(-t808, t891, t252_f);
-    let t253_f = fma(-t800, t893, fma(-t799, t894, fma(-t798, t895, t797 * t886)));
-    let t896 = fma(-t802, t891, fma(-t801, t892, t253_f));
-    let t254_f = fma(t80, t682, fma(t79, t681, fma(t13, t679, t14 * t678)));
-    let t897 = fma(-t680, t790, t254_f);
-    let t255_f = fma(-0.5, t658, fma(t184, t610, fma(-t185, t609, t189 * t608)));
-    let t256_f = fma(t125, t681, fma(t32, t680, fma(t28, t679, t24 * t678)));
-    let t257_f = fma(
-        -t680,
-        t791,
+    let t769 = fma(-t675, t768, fma(-t669, t767, t189_f));
+    let t190_f = fma(t137, t504, fma(t136, t503, fma(t135, t502, t134 * t501)));
+    let t191_f = fma(t26, t550, fma(t139, t506, fma(t138, t505, t190_f)));
+    let t192_f = fma(t125, t553, fma(t34, t552, fma(t30, t551, t191_f)));
+    let t193_f = fma(-t618, t663, fma(t127, t555, fma(t126, t554, t192_f)));
+    let t770 = fma(-t681, t769, fma(-t676, t768, fma(-t670, t767, t193_f)));
+    let t194_f = fma(t137, t422, fma(t136, t421, fma(t135, t420, t134 * t419)));
+    let t195_f = fma(t26, t470, fma(t139, t424, fma(t138, t423, t194_f)));
+    let t196_f = fma(t125, t473, fma(t34, t472, fma(t30, t471, t195_f)));
+    let t197_f = fma(-t618, t664, fma(t127, t475, fma(t126, t474, t196_f)));
+    let t198_f = fma(-t682, t769, fma(-t677, t768, fma(-t671, t767, t197_f)));
+    let t771 = fma(-t686, t770, t198_f);
+    let t199_f = fma(t137, t340, fma(t136, t339, fma(t135, t338, t134 * t337)));
+    let t200_f = fma(t26, t388, fma(t139, t342, fma(t138, t341, t199_f)));
+    let t201_f = fma(t125, t391, fma(t34, t390, fma(t30, t389, t200_f)));
+    let t202_f = fma(-t618, t665, fma(t127, t393, fma(t126, t392, t201_f)));
+    let t203_f = fma(-t683, t769, fma(-t678, t768, fma(-t672, t767, t202_f)));
+    let t772 = t691 * fma(-t690, t771, fma(-t687, t770, t203_f));
+    let t773 = fma(-t690, t772, t689 * t771);
+    let t774 = fma(-t687, t772, fma(-t686, t773, t685 * t770));
+    let t775 = fma(-t683, t772, fma(-t682, t773, fma(-t681, t774, t680 * t769)));
+    let t204_f = fma(-t677, t773, fma(-t676, t774, fma(-t675, t775, t674 * t768)));
+    let t776 = fma(-t678, t772, t204_f);
+    let t205_f = fma(-t670, t774, fma(-t669, t775, fma(-t668, t776, t667 * t767)));
+    let t777 = fma(-t672, t772, fma(-t671, t773, t205_f));
+    let t778 = fma(-t548, t660, t547);
+    let t206_f = fma(-t548, t661, fma(t82, t549, fma(t22, t548, t16 * t546)));
+    let t779 = fma(-t668, t778, t206_f);
+    let t207_f = fma(-0.5, t522, fma(t185, t479, fma(-t186, t478, t187 * t476)));
+    let t208_f = fma(-0.5, t526, fma(t184, t478, fma(-t185, t477, t189 * t476)));
+    let t209_f = fma(
+        t125,
+        fma(-0.5, t541, fma(0.5, t540, fma(0.5, t523, t207_f))),
+        fma(t34, t548, fma(t30, t547, t26 * t546)),
+    );
+    let t210_f = fma(
+        -t548,
+        t662,
         fma(
             t127,
-            fma(-0.5, t677, fma(0.5, t676, fma(0.5, t659, t255_f))),
-            fma(t126, t682, t256_f),
+            fma(-0.5, t545, fma(0.5, t544, fma(0.5, t527, t208_f))),
+            fma(t126, t549, t209_f),
         ),
     );
-    let t898 = fma(-t798, t897, t257_f);
-    let t258_f = fma(t187, t636, fma(t186, t635, fma(t185, t634, t184 * t633)));
-    let t259_f = fma(t36, t683, fma(t189, t638, fma(t188, t637, t258_f)));
-    let t260_f = fma(t175, t686, fma(t44, t685, fma(t40, t684, t259_f)));
-    let t261_f = fma(-t680, t792, fma(t177, t688, fma(t176, t687, t260_f)));
-    let t899 = fma(-t805, t898, fma(-t799, t897, t261_f));
-    let t262_f = fma(t187, t554, fma(t186, t553, fma(t185, t552, t184 * t551)));
-    let t263_f = fma(t36, t602, fma(t189, t556, fma(t188, t555, t262_f)));
-    let t264_f = fma(t175, t605, fma(t44, t604, fma(t40, t603, t263_f)));
-    let t265_f = fma(-t680, t793, fma(t177, t607, fma(t176, t606, t264_f)));
-    let t900 = fma(-t811, t899, fma(-t806, t898, fma(-t800, t897, t265_f)));
-    let t266_f = fma(t187, t472, fma(t186, t471, fma(t185, t470, t184 * t469)));
-    let t267_f = fma(t36, t520, fma(t189, t474, fma(t188, t473, t266_f)));
-    let t268_f = fma(t175, t523, fma(t44, t522, fma(t40, t521, t267_f)));
-    let t269_f = fma(-t680, t794, fma(t177, t525, fma(t176, t524, t268_f)));
-    let t270_f = fma(-t812, t899, fma(-t807, t898, fma(-t801, t897, t269_f)));
-    let t901 = fma(-t816, t900, t270_f);
-    let t271_f = fma(t187, t390, fma(t186, t389, fma(t185, t388, t184 * t387)));
-    let t272_f = fma(t36, t438, fma(t189, t392, fma(t188, t391, t271_f)));
-    let t273_f = fma(t175, t441, fma(t44, t440, fma(t40, t439, t272_f)));
-    let t274_f = fma(-t680, t795, fma(t177, t443, fma(t176, t442, t273_f)));
-    let t275_f = fma(-t813, t899, fma(-t808, t898, fma(-t802, t897, t274_f)));
-    let t902 = t821 * fma(-t820, t901, fma(-t817, t900, t275_f));
-    let t903 = fma(-t820, t902, t819 * t901);
-    let t904 = fma(-t817, t902, fma(-t816, t903, t815 * t900));
-    let t905 = fma(-t813, t902, fma(-t812, t903, fma(-t811, t904, t810 * t899)));
-    let t276_f = fma(-t807, t903, fma(-t806, t904, fma(-t805, t905, t804 * t898)));
-    let t906 = fma(-t808, t902, t276_f);
-    let t277_f = fma(-t800, t904, fma(-t799, t905, fma(-t798, t906, t797 * t897)));
-    let t907 = fma(-t802, t902, fma(-t801, t903, t277_f));
-    let t278_f = fma(t80, t600, fma(t79, t599, fma(t13, t597, t14 * t596)));
-    let t908 = fma(-t598, t790, t278_f);
-    let t279_f = fma(t125, t599, fma(t32, t598, fma(t28, t597, t24 * t596)));
-    let t280_f = fma(-t598, t791, fma(t127, t601, fma(t126, t600, t279_f)));
-    let t909 = fma(-t798, t908, t280_f);
-    let t281_f = fma(t175, t599, fma(t44, t598, fma(t40, t597, t36 * t596)));
-    let t282_f = fma(-t598, t792, fma(t177, t601, fma(t176, t600, t281_f)));
-    let t910 = fma(-t805, t909, fma(-t799, t908, t282_f));
-    let t283_f = fma(t237, t554, fma(t236, t553, fma(t235, t552, t234 * t551)));
-    let t284_f = fma(t35, t602, fma(t239, t556, fma(t238, t555, t283_f)));
-    let t285_f = fma(t225, t605, fma(t43, t604, fma(t39, t603, t284_f)));
-    let t286_f = fma(-t598, t793, fma(t227, t607, fma(t226, t606, t285_f)));
-    let t911 = fma(-t811, t910, fma(-t806, t909, fma(-t800, t908, t286_f)));
-    let t287_f = fma(t237, t472, fma(t236, t471, fma(t235, t470, t234 * t469)));
-    let t288_f = fma(t35, t520, fma(t239, t474, fma(t238, t473, t287_f)));
-    let t289_f = fma(t225, t523, fma(t43, t522, fma(t39, t521, t288_f)));
-    let t290_f = fma(-t598, t794, fma(t227, t525, fma(t226, t524, t289_f)));
-    let t291_f = fma(-t812, t910, fma(-t807, t909, fma(-t801, t908, t290_f)));
-    let t912 = fma(-t816, t911, t291_f);
-    let t292_f = fma(t237, t390, fma(t236, t389, fma(t235, t388, t234 * t387)));
-    let t293_f = fma(t35, t438, fma(t239, t392, fma(t238, t391, t292_f)));
-    let t294_f = fma(t225, t441, fma(t43, t440, fma(t39, t439, t293_f)));
-    let t295_f = fma(-t598, t795, fma(t227, t443, fma(t226, t442, t294_f)));
-    let t296_f = fma(-t813, t910, fma(-t808, t909, fma(-t802, t908, t295_f)));
-    let t913 = t821 * fma(-t820, t912, fma(-t817, t911, t296_f));
-    let t914 = fma(-t820, t913, t819 * t912);
-    let t915 = fma(-t817, t913, fma(-t816, t914, t815 * t911));
-    let t916 = fma(-t813, t913, fma(-t812, t914, fma(-t811, t915, t810 * t910)));
-    let t297_f = fma(-t807, t914, fma(-t806, t915, fma(-t805, t916, t804 * t909)));
-    let t917 = fma(-t808, t913, t297_f);
-    let t298_f = fma(-t800, t915, fma(-t799, t916, fma(-t798, t917, t797 * t908)));
-    let t918 = fma(-t802, t913, fma(-t801, t914, t298_f));
-    let t299_f = fma(t80, t518, fma(t79, t517, fma(t13, t515, t14 * t514)));
-    let t919 = fma(-t516, t790, t299_f);
-    let t300_f = fma(t125, t517, fma(t32, t516, fma(t28, t515, t24 * t514)));
-    let t301_f = fma(-t516, t791, fma(t127, t519, fma(t126, t518, t300_f)));
-    let t920 = fma(-t798, t919, t301_f);
-    let t302_f = fma(t175, t517, fma(t44, t516, fma(t40, t515, t36 * t514)));
-    let t303_f = fma(-t516, t792, fma(t177, t519, fma(t176, t518, t302_f)));
-    let t921 = fma(-t805, t920, fma(-t799, t919, t303_f));
-    let t304_f = fma(t225, t517, fma(t43, t516, fma(t39, t515, t35 * t514)));
-    let t305_f = fma(-t516, t793, fma(t227, t519, fma(t226, t518, t304_f)));
-    let t922 = fma(-t811, t921, fma(-t806, t920, fma(-t800, t919, t305_f)));
-    let t306_f = fma(t287, t472, fma(t286, t471, fma(t285, t470, t284 * t469)));
-    let t307_f = fma(t57, t520, fma(t289, t474, fma(t288, t473, t306_f)));
-    let t308_f = fma(t275, t523, fma(t63, t522, fma(t60, t521, t307_f)));
-    let t309_f = fma(-t516, t794, fma(t277, t525, fma(t276, t524, t308_f)));
-    let t310_f = fma(-t812, t921, fma(-t807, t920, fma(-t801, t919, t309_f)));
-    let t923 = fma(-t816, t922, t310_f);
-    let t311_f = fma(t287, t390, fma(t286, t389, fma(t285, t388, t284 * t387)));
-    let t312_f = fma(t57, t438, fma(t289, t392, fma(t288, t391, t311_f)));
-    let t313_f = fma(t275, t441, fma(t63, t440, fma(t60, t439, t312_f)));
-    let t314_f = fma(-t516, t795, fma(t277, t443, fma(t276, t442, t313_f)));
-    let t315_f = fma(-t813, t921, fma(-t808, t920, fma(-t802, t919, t314_f)));
-    let t924 = t821 * fma(-t820, t923, fma(-t817, t922, t315_f));
-    let t925 = fma(-t820, t924, t819 * t923);
-    let t926 = fma(-t817, t924, fma(-t816, t925, t815 * t922));
-    let t927 = fma(-t813, t924, fma(-t812, t925, fma(-t811, t926, t810 * t921)));
-    let t316_f = fma(-t807, t925, fma(-t806, t926, fma(-t805, t927, t804 * t920)));
-    let t928 = fma(-t808, t924, t316_f);
-    let t317_f = fma(-t800, t926, fma(-t799, t927, fma(-t798, t928, t797 * t919)));
-    let t929 = fma(-t802, t924, fma(-t801, t925, t317_f));
-    let t318_f = fma(t80, t436, fma(t79, t435, fma(t13, t433, t14 * t432)));
-    let t930 = fma(-t434, t790, t318_f);
-    let t319_f = fma(t125, t435, fma(t32, t434, fma(t28, t433, t24 * t432)));
-    let t320_f = fma(-t434, t791, fma(t127, t437, fma(t126, t436, t319_f)));
-    let t931 = fma(-t798, t930, t320_f);
-    let t321_f = fma(t175, t435, fma(t44, t434, fma(t40, t433, t36 * t432)));
-    let t322_f = fma(-t434, t792, fma(t177, t437, fma(t176, t436, t321_f)));
-    let t932 = fma(-t805, t931, fma(-t799, t930, t322_f));
-    let t323_f = fma(t225, t435, fma(t43, t434, fma(t39, t433, t35 * t432)));
-    let t324_f = fma(-t434, t793, fma(t227, t437, fma(t226, t436, t323_f)));
-    let t933 = fma(-t811, t932, fma(-t806, t931, fma(-t800, t930, t324_f)));
-    let t325_f = fma(t275, t435, fma(t63, t434, fma(t60, t433, t57 * t432)));
-    let t326_f = fma(-t434, t794, fma(t277, t437, fma(t276, t436, t325_f)));
-    let t327_f = fma(-t812, t932, fma(-t807, t931, fma(-t801, t930, t326_f)));
-    let t934 = fma(-t816, t933, t327_f);
-    let t328_f = fma(-t813, t932, fma(-t808, t931, fma(-t802, t930, -t434 * t795)));
-    let t935 = t821 * fma(-t820, t934, fma(-t817, t933, t328_f));
-    let t936 = fma(-t820, t935, t819 * t934);
-    let t937 = fma(-t817, t935, fma(-t816, t936, t815 * t933));
-    let t938 = fma(-t813, t935, fma(-t812, t936, fma(-t811, t937, t810 * t932)));
-    let t329_f = fma(-t807, t936, fma(-t806, t937, fma(-t805, t938, t804 * t931)));
-    let t939 = fma(-t808, t935, t329_f);
-    let t330_f = fma(-t800, t937, fma(-t799, t938, fma(-t798, t939, t797 * t930)));
-    let t940 = fma(-t802, t935, fma(-t801, t936, t330_f));
-    let t331_f = fma(-t792, t872, fma(-t791, t873, fma(-t790, t874, t788 * t789)));
-    let t332_f = fma(-t792, t883, fma(-t791, t884, fma(-t790, t885, t786 * t789)));
-    let t333_f = fma(-t792, t894, fma(-t791, t895, fma(-t790, t896, t755 * t789)));
-    let t334_f = fma(-t792, t905, fma(-t791, t906, fma(-t790, t907, t680 * t789)));
-    let t335_f = fma(-t792, t916, fma(-t791, t917, fma(-t790, t918, t598 * t789)));
-    let t336_f = fma(-t792, t927, fma(-t791, t928, fma(-t790, t929, t516 * t789)));
-    let t337_f = fma(-t792, t938, fma(-t791, t939, fma(-t790, t940, t434 * t789)));
-    let t338_f = fma(
-        t810 * t825,
-        t825,
-        fma(t804 * t823, t823, fma(t797 * t822, t822, t789)),
+    let t780 = fma(-t675, t779, fma(-t669, t778, t210_f));
+    let t211_f = fma(t187, t504, fma(t186, t503, fma(t185, t502, t184 * t501)));
+    let t212_f = fma(t25, t550, fma(t189, t506, fma(t188, t505, t211_f)));
+    let t213_f = fma(t175, t553, fma(t33, t552, fma(t29, t551, t212_f)));
+    let t214_f = fma(-t548, t663, fma(t177, t555, fma(t176, t554, t213_f)));
+    let t781 = fma(-t681, t780, fma(-t676, t779, fma(-t670, t778, t214_f)));
+    let t215_f = fma(t187, t422, fma(t186, t421, fma(t185, t420, t184 * t419)));
+    let t216_f = fma(t25, t470, fma(t189, t424, fma(t188, t423, t215_f)));
+    let t217_f = fma(t175, t473, fma(t33, t472, fma(t29, t471, t216_f)));
+    let t218_f = fma(-t548, t664, fma(t177, t475, fma(t176, t474, t217_f)));
+    let t219_f = fma(-t682, t780, fma(-t677, t779, fma(-t671, t778, t218_f)));
+    let t782 = fma(-t686, t781, t219_f);
+    let t220_f = fma(t187, t340, fma(t186, t339, fma(t185, t338, t184 * t337)));
+    let t221_f = fma(t25, t388, fma(t189, t342, fma(t188, t341, t220_f)));
+    let t222_f = fma(t175, t391, fma(t33, t390, fma(t29, t389, t221_f)));
+    let t223_f = fma(-t548, t665, fma(t177, t393, fma(t176, t392, t222_f)));
+    let t224_f = fma(-t683, t780, fma(-t678, t779, fma(-t672, t778, t223_f)));
+    let t783 = t691 * fma(-t690, t782, fma(-t687, t781, t224_f));
+    let t784 = fma(-t690, t783, t689 * t782);
+    let t785 = fma(-t687, t783, fma(-t686, t784, t685 * t781));
+    let t786 = fma(-t683, t783, fma(-t682, t784, fma(-t681, t785, t680 * t780)));
+    let t225_f = fma(-t677, t784, fma(-t676, t785, fma(-t675, t786, t674 * t779)));
+    let t787 = fma(-t678, t783, t225_f);
+    let t226_f = fma(-t670, t785, fma(-t669, t786, fma(-t668, t787, t667 * t778)));
+    let t788 = fma(-t672, t783, fma(-t671, t784, t226_f));
+    let t789 = fma(-t466, t660, t465);
+    let t227_f = fma(-t466, t661, fma(t82, t468, fma(t22, t466, t16 * t464)));
+    let t790 = fma(-t668, t789, t227_f);
+    let t228_f = fma(t125, t467, fma(t34, t466, fma(t30, t465, t26 * t464)));
+    let t229_f = fma(-t466, t662, fma(t127, t469, fma(t126, t468, t228_f)));
+    let t791 = fma(-t675, t790, fma(-t669, t789, t229_f));
+    let t230_f = fma(t175, t467, fma(t33, t466, fma(t29, t465, t25 * t464)));
+    let t231_f = fma(-t466, t663, fma(t177, t469, fma(t176, t468, t230_f)));
+    let t792 = fma(-t681, t791, fma(-t676, t790, fma(-t670, t789, t231_f)));
+    let t232_f = fma(t237, t422, fma(t236, t421, fma(t235, t420, t234 * t419)));
+    let t233_f = fma(t47, t470, fma(t239, t424, fma(t238, t423, t232_f)));
+    let t234_f = fma(t225, t473, fma(t53, t472, fma(t50, t471, t233_f)));
+    let t235_f = fma(-t466, t664, fma(t227, t475, fma(t226, t474, t234_f)));
+    let t236_f = fma(-t682, t791, fma(-t677, t790, fma(-t671, t789, t235_f)));
+    let t793 = fma(-t686, t792, t236_f);
+    let t237_f = fma(t237, t340, fma(t236, t339, fma(t235, t338, t234 * t337)));
+    let t238_f = fma(t47, t388, fma(t239, t342, fma(t238, t341, t237_f)));
+    let t239_f = fma(t225, t391, fma(t53, t390, fma(t50, t389, t238_f)));
+    let t240_f = fma(-t466, t665, fma(t227, t393, fma(t226, t392, t239_f)));
+    let t241_f = fma(-t683, t791, fma(-t678, t790, fma(-t672, t789, t240_f)));
+    let t794 = t691 * fma(-t690, t793, fma(-t687, t792, t241_f));
+    let t795 = fma(-t690, t794, t689 * t793);
+    let t796 = fma(-t687, t794, fma(-t686, t795, t685 * t792));
+    let t797 = fma(-t683, t794, fma(-t682, t795, fma(-t681, t796, t680 * t791)));
+    let t242_f = fma(-t677, t795, fma(-t676, t796, fma(-t675, t797, t674 * t790)));
+    let t798 = fma(-t678, t794, t242_f);
+    let t243_f = fma(-t670, t796, fma(-t669, t797, fma(-t668, t798, t667 * t789)));
+    let t799 = fma(-t672, t794, fma(-t671, t795, t243_f));
+    let t800 = fma(-t384, t660, t383);
+    let t244_f = fma(-t384, t661, fma(t82, t386, fma(t22, t384, t16 * t382)));
+    let t801 = fma(-t668, t800, t244_f);
+    let t245_f = fma(t125, t385, fma(t34, t384, fma(t30, t383, t26 * t382)));
+    let t246_f = fma(-t384, t662, fma(t127, t387, fma(t126, t386, t245_f)));
+    let t802 = fma(-t675, t801, fma(-t669, t800, t246_f));
+    let t247_f = fma(t175, t385, fma(t33, t384, fma(t29, t383, t25 * t382)));
+    let t248_f = fma(-t384, t663, fma(t177, t387, fma(t176, t386, t247_f)));
+    let t803 = fma(-t681, t802, fma(-t676, t801, fma(-t670, t800, t248_f)));
+    let t249_f = fma(t225, t385, fma(t53, t384, fma(t50, t383, t47 * t382)));
+    let t250_f = fma(-t384, t664, fma(t227, t387, fma(t226, t386, t249_f)));
+    let t251_f = fma(-t682, t802, fma(-t677, t801, fma(-t671, t800, t250_f)));
+    let t804 = fma(-t686, t803, t251_f);
+    let t252_f = fma(-t683, t802, fma(-t678, t801, fma(-t672, t800, -t384 * t665)));
+    let t805 = t691 * fma(-t690, t804, fma(-t687, t803, t252_f));
+    let t806 = fma(-t690, t805, t689 * t804);
+    let t807 = fma(-t687, t805, fma(-t686, t806, t685 * t803));
+    let t808 = fma(-t683, t805, fma(-t682, t806, fma(-t681, t807, t680 * t802)));
+    let t253_f = fma(-t677, t806, fma(-t676, t807, fma(-t675, t808, t674 * t801)));
+    let t809 = fma(-t678, t805, t253_f);
+    let t254_f = fma(-t670, t807, fma(-t669, t808, fma(-t668, t809, t667 * t800)));
+    let t810 = fma(-t672, t805, fma(-t671, t806, t254_f));
+    let t255_f = fma(-t662, t742, fma(-t661, t743, fma(-t660, t744, t658 * t659)));
+    let t256_f = fma(-t662, t753, fma(-t661, t754, fma(-t660, t755, t656 * t659)));
+    let t257_f = fma(-t662, t764, fma(-t661, t765, fma(-t660, t766, t652 * t659)));
+    let t258_f = fma(-t662, t775, fma(-t661, t776, fma(-t660, t777, t618 * t659)));
+    let t259_f = fma(-t662, t786, fma(-t661, t787, fma(-t660, t788, t548 * t659)));
+    let t260_f = fma(-t662, t797, fma(-t661, t798, fma(-t660, t799, t466 * t659)));
+    let t261_f = fma(-t662, t808, fma(-t661, t809, fma(-t660, t810, t384 * t659)));
+    let t262_f = fma(
+        t680 * t695,
+        t695,
+        fma(t674 * t693, t693, fma(t667 * t692, t692, t659)),
     );
-    let t339_f = fma(
-        t815 * t829,
-        t829,
-        fma(t810 * t826, t826, fma(t804 * t824, t824, t797)),
+    let t263_f = fma(
+        t685 * t699,
+        t699,
+        fma(t680 * t696, t696, fma(t674 * t694, t694, t667)),
     );
-    let t340_f = fma(
-        t819 * t834,
-        t834,
-        fma(t815 * t830, t830, fma(t810 * t827, t827, t804)),
+    let t264_f = fma(
+        t689 * t704,
+        t704,
+        fma(t685 * t700, t700, fma(t680 * t697, t697, t674)),
     );
     (
         [
@@ -5487,13 +4732,13 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -fma(-t795, t869, fma(-t794, t870, fma(-t793, t871, t331_f))),
-                -fma(-t795, t880, fma(-t794, t881, fma(-t793, t882, t332_f))),
-                -fma(-t795, t891, fma(-t794, t892, fma(-t793, t893, t333_f))),
-                -fma(-t795, t902, fma(-t794, t903, fma(-t793, t904, t334_f))),
-                -fma(-t795, t913, fma(-t794, t914, fma(-t793, t915, t335_f))),
-                -fma(-t795, t924, fma(-t794, t925, fma(-t793, t926, t336_f))),
-                -fma(-t795, t935, fma(-t794, t936, fma(-t793, t937, t337_f))),
+                -fma(-t665, t739, fma(-t664, t740, fma(-t663, t741, t255_f))),
+                -fma(-t665, t750, fma(-t664, t751, fma(-t663, t752, t256_f))),
+                -fma(-t665, t761, fma(-t664, t762, fma(-t663, t763, t257_f))),
+                -fma(-t665, t772, fma(-t664, t773, fma(-t663, t774, t258_f))),
+                -fma(-t665, t783, fma(-t664, t784, fma(-t663, t785, t259_f))),
+                -fma(-t665, t794, fma(-t664, t795, fma(-t663, t796, t260_f))),
+                -fma(-t665, t805, fma(-t664, t806, fma(-t663, t807, t261_f))),
             ],
             [
                 0.0,
@@ -5503,13 +4748,13 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -t874,
-                -t885,
-                -t896,
-                -t907,
-                -t918,
-                -t929,
-                -t940,
+                -t744,
+                -t755,
+                -t766,
+                -t777,
+                -t788,
+                -t799,
+                -t810,
             ],
             [
                 0.0,
@@ -5519,13 +4764,13 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -t873,
-                -t884,
-                -t895,
-                -t906,
-                -t917,
-                -t928,
-                -t939,
+                -t743,
+                -t754,
+                -t765,
+                -t776,
+                -t787,
+                -t798,
+                -t809,
             ],
             [
                 0.0,
@@ -5535,13 +4780,13 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -t872,
-                -t883,
-                -t894,
-                -t905,
-                -t916,
-                -t927,
-                -t938,
+                -t742,
+                -t753,
+                -t764,
+                -t775,
+                -t786,
+                -t797,
+                -t808,
             ],
             [
                 0.0,
@@ -5551,13 +4796,13 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -t871,
-                -t882,
-                -t893,
-                -t904,
-                -t915,
-                -t926,
-                -t937,
+                -t741,
+                -t752,
+                -t763,
+                -t774,
+                -t785,
+                -t796,
+                -t807,
             ],
             [
                 0.0,
@@ -5567,13 +4812,13 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -t870,
-                -t881,
-                -t892,
-                -t903,
-                -t914,
-                -t925,
-                -t936,
+                -t740,
+                -t751,
+                -t762,
+                -t773,
+                -t784,
+                -t795,
+                -t806,
             ],
             [
                 0.0,
@@ -5583,13 +4828,13 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -t869,
-                -t880,
-                -t891,
-                -t902,
-                -t913,
-                -t924,
-                -t935,
+                -t739,
+                -t750,
+                -t761,
+                -t772,
+                -t783,
+                -t794,
+                -t805,
             ],
         ],
         [
@@ -5602,57 +4847,56 @@ pub fn state_matrices(
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [
                 fma(
-                    t821 * t837,
-                    t837,
-                    fma(t819 * t832, t832, fma(t815 * t828, t828, t338_f)),
+                    t691 * t707,
+                    t707,
+                    fma(t689 * t702, t702, fma(t685 * t698, t698, t262_f)),
                 ),
-                t843,
-                t844,
-                t845,
-                t846,
-                t847,
-                t848,
+                t713,
+                t714,
+                t715,
+                t716,
+                t717,
+                t718,
             ],
             [
-                t843,
-                fma(t821 * t838, t838, fma(t819 * t833, t833, t339_f)),
-                t849,
-                t850,
-                t851,
-                t852,
-                t853,
+                t713,
+                fma(t691 * t708, t708, fma(t689 * t703, t703, t263_f)),
+                t719,
+                t720,
+                t721,
+                t722,
+                t723,
             ],
-            [t844, t849, fma(t821 * t839, t839, t340_f), t854, t855, t856, t857],
+            [t714, t719, fma(t691 * t709, t709, t264_f), t724, t725, t726, t727],
             [
-                t845,
-                t850,
-                t854,
+                t715,
+                t720,
+                t724,
                 fma(
-                    t821 * t840,
-                    t840,
-                    fma(t819 * t835, t835, fma(t815 * t831, t831, t810)),
+                    t691 * t710,
+                    t710,
+                    fma(t689 * t705, t705, fma(t685 * t701, t701, t680)),
                 ),
-                t858,
-                t859,
-                t860,
+                t728,
+                t729,
+                t730,
             ],
             [
-                t846,
-                t851,
-                t855,
-                t858,
-                fma(t821 * t841, t841, fma(t819 * t836, t836, t815)),
-                t861,
-                t862,
+                t716,
+                t721,
+                t725,
+                t728,
+                fma(t691 * t711, t711, fma(t689 * t706, t706, t685)),
+                t731,
+                t732,
             ],
-            [t847, t852, t856, t859, t861, fma(t821 * t842, t842, t819), t863],
-            [t848, t853, t857, t860, t862, t863, t821],
+            [t717, t722, t726, t729, t731, fma(t691 * t712, t712, t689), t733],
+            [t718, t723, t727, t730, t732, t733, t691],
         ],
     )
 }
 /// The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7.
 pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
-    let q1 = x[0];
     let q2 = x[1];
     let q3 = x[2];
     let q4 = x[3];
@@ -5666,1229 +4910,1012 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let dq5 = x[11];
     let dq6 = x[12];
     let dq7 = x[13];
-    let t0 = q1.sin();
-    let t1 = q2.cos();
-    let t2 = q2.sin();
-    let t3 = q3.cos();
-    let t4 = q3.sin();
-    let t5 = q4.cos();
-    let t6 = q4.sin();
-    let t7 = q5.cos();
-    let t8 = q5.sin();
-    let t9 = q6.cos();
-    let t10 = q6.sin();
-    let t11 = q7.cos();
-    let t12 = q7.sin();
-    let t13 = p.c7x * t11;
-    let t14 = p.c7y * t12;
-    let t15 = q1.cos();
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = q7.cos();
+    let t11 = q7.sin();
+    let t12 = p.c7x * t10;
+    let t13 = p.c7y * t11;
+    let t14 = t0;
+    let t15 = -t1;
     let t16 = -t0;
-    let t17 = t0;
-    let t18 = t1 * t15;
-    let t19 = -t2 * t15;
-    let t20 = t1 * t17;
-    let t21 = -t2 * t17;
-    let t22 = -t2;
-    let t23 = -t1;
-    let t24 = fma(t4, t16, t3 * t18);
-    let t25 = fma(-t4, t18, t3 * t16);
-    let t26 = -t19;
-    let t27 = p.o3y * t19;
-    let t28 = fma(t4, t15, t3 * t20);
-    let t29 = fma(-t4, t20, t3 * t15);
-    let t30 = -t21;
-    let t31 = p.o3y * t21;
-    let t32 = t3 * t22;
-    let t33 = -t4 * t22;
-    let t34 = -t23;
-    let t35 = fma(p.o3y, t23, p.o1z);
-    let t36 = fma(t6, t26, t5 * t24);
-    let t37 = fma(-t6, t24, t5 * t26);
-    let t38 = -t25;
-    let t39 = fma(p.o4x, t24, t27);
-    let t40 = fma(t6, t30, t5 * t28);
-    let t41 = fma(-t6, t28, t5 * t30);
-    let t42 = -t29;
-    let t43 = fma(p.o4x, t28, t31);
-    let t44 = fma(t6, t34, t5 * t32);
-    let t45 = fma(-t6, t32, t5 * t34);
-    let t46 = -t33;
-    let t47 = fma(p.o4x, t32, t35);
-    let t48 = fma(-t8, t38, t7 * t36);
-    let t49 = fma(-t7, t38, -t8 * t36);
-    let t50 = fma(p.o5y, t37, fma(p.o5x, t36, t39));
-    let t51 = fma(-t8, t42, t7 * t40);
-    let t52 = fma(-t7, t42, -t8 * t40);
-    let t53 = fma(p.o5y, t41, fma(p.o5x, t40, t43));
-    let t54 = fma(-t8, t46, t7 * t44);
-    let t55 = fma(-t7, t46, -t8 * t44);
-    let t56 = fma(p.o5y, t45, fma(p.o5x, t44, t47));
-    let t57 = fma(t10, t37, t9 * t48);
-    let t58 = fma(-t10, t48, t9 * t37);
+    let t17 = t2 * t14;
+    let t18 = -t3 * t14;
+    let t19 = -t15;
+    let t20 = p.o3y * t15;
+    let t21 = t3;
+    let t22 = t2;
+    let t23 = t2 * t15;
+    let t24 = -t3 * t15;
+    let t25 = -t16;
+    let t26 = p.o3y * t16;
+    let t27 = fma(t5, t19, t4 * t17);
+    let t28 = fma(-t5, t17, t4 * t19);
+    let t29 = -t18;
+    let t30 = fma(p.o4x, t17, t20);
+    let t31 = t4 * t21;
+    let t32 = -t5 * t21;
+    let t33 = -t22;
+    let t34 = p.o4x * t21;
+    let t35 = fma(t5, t25, t4 * t23);
+    let t36 = fma(-t5, t23, t4 * t25);
+    let t37 = -t24;
+    let t38 = fma(p.o4x, t23, t26);
+    let t39 = fma(-t7, t29, t6 * t27);
+    let t40 = fma(-t6, t29, -t7 * t27);
+    let t41 = fma(p.o5y, t28, fma(p.o5x, t27, t30));
+    let t42 = fma(-t7, t33, t6 * t31);
+    let t43 = fma(-t6, t33, -t7 * t31);
+    let t44 = fma(p.o5y, t32, fma(p.o5x, t31, t34));
+    let t45 = fma(-t7, t37, t6 * t35);
+    let t46 = fma(-t6, t37, -t7 * t35);
+    let t47 = fma(p.o5y, t36, fma(p.o5x, t35, t38));
+    let t48 = fma(t9, t28, t8 * t39);
+    let t49 = fma(-t9, t39, t8 * t28);
+    let t50 = -t40;
+    let t51 = fma(t9, t32, t8 * t42);
+    let t52 = fma(-t9, t42, t8 * t32);
+    let t53 = -t43;
+    let t54 = fma(t9, t36, t8 * t45);
+    let t55 = fma(-t9, t45, t8 * t36);
+    let t56 = -t46;
+    let t57 = fma(t11, t50, t10 * t48);
+    let t58 = fma(-t11, t48, t10 * t50);
     let t59 = -t49;
-    let t60 = fma(t10, t41, t9 * t51);
-    let t61 = fma(-t10, t51, t9 * t41);
-    let t62 = -t52;
-    let t63 = fma(t10, t45, t9 * t54);
-    let t64 = fma(-t10, t54, t9 * t45);
-    let t65 = -t55;
-    let t66 = fma(t12, t59, t11 * t57);
-    let t67 = fma(-t12, t57, t11 * t59);
-    let t68 = -t58;
-    let t69 = fma(p.o7x, t57, t50);
-    let t70 = fma(t12, t62, t11 * t60);
-    let t71 = fma(-t12, t60, t11 * t62);
-    let t72 = -t61;
-    let t73 = fma(p.o7x, t60, t53);
-    let t74 = fma(t12, t65, t11 * t63);
-    let t75 = fma(-t12, t63, t11 * t65);
-    let t76 = -t64;
-    let t77 = fma(p.o7x, t63, t56);
-    let t78 = p.c7x * t12;
-    let t79 = p.c7y * t11;
-    let t80 = -t78 - t79;
-    let t81 = p.m5 * p.c5y;
-    let t82 = p.m6 * p.c6z;
-    let t83 = fma(p.m7, t80, t81) - t82;
-    let t84 = p.m6 * p.c6y;
-    let t85 = p.m7 * p.c7z;
-    let t86 = t84 - t85;
-    let t87 = p.m6 * p.c6x;
-    let t88 = fma(p.m7, t14 - p.o7x - t13, -t87);
-    let t89 = t78 + t79;
-    let t90 = -p.m5 - p.m6 - p.m7;
-    let t91 = t85 - t84;
-    let t92 = p.m5 * p.c5z;
-    let t93 = p.m4 * p.c4y;
-    let t94 = fma(p.m7, t89, t82 - t81);
-    let t95 = p.m4 * p.c4x;
-    let t96 = fma(p.m7, p.o7x + t13 - t14, t87);
-    let t97 = p.m5 + p.m6 + p.m7;
-    let t98 = t14 - t13;
-    let t99 = p.m3 * p.c3x;
-    let t100 = fma(p.c1y, t16, p.c1x * t15);
-    let t101 = fma(p.c1y, t15, p.c1x * t17);
-    let t102 = p.o1z + p.c1z;
-    let t103 = -p.o1z * t15;
-    let t104 = p.o1z * t16;
-    let t105 = dq2 * t16;
-    let t106 = dq2 * t15;
-    let t107 = dq2 * t103;
-    let t108 = dq2 * t104;
-    let t109 = -dq1 * t15;
-    let t110 = dq1 * t16;
-    let t111 = fma(-t16, t106, t15 * t105);
-    let t112 = -dq1 * t104;
-    let t113 = dq1 * t103;
-    let t114 = fma(-t16, t108, fma(t15, t107, fma(-t103, t106, t104 * t105)));
-    let t115 = fma(p.c2z, t16, fma(p.c2y, t19, p.c2x * t18));
-    let t116 = fma(p.c2z, t15, fma(p.c2y, t21, p.c2x * t20));
-    let t117 = fma(p.c2y, t23, fma(p.c2x, t22, p.o1z));
-    let t118 = fma(p.i2xz, t16, fma(p.i2xy, t19, p.i2xx * t18));
-    let t119 = fma(p.i2yz, t16, fma(p.i2yy, t19, p.i2xy * t18));
-    let t120 = fma(p.i2zz, t16, fma(p.i2yz, t19, p.i2xz * t18));
-    let t121 = fma(p.i2xz, t15, fma(p.i2xy, t21, p.i2xx * t20));
-    let t122 = fma(p.i2yz, t15, fma(p.i2yy, t21, p.i2xy * t20));
-    let t123 = fma(t16, t120, fma(t19, t119, t18 * t118));
-    let t124 = fma(t15, t120, fma(t21, t119, t20 * t118));
-    let t125 = fma(t23, t119, t22 * t118);
-    let t126 = fma(
-        t15,
-        fma(p.i2zz, t15, fma(p.i2yz, t21, p.i2xz * t20)),
-        fma(t21, t122, t20 * t121),
-    );
-    let t127 = fma(t23, t122, t22 * t121);
-    let t128 = fma(
-        t23,
-        fma(p.i2yy, t23, p.i2xy * t22),
-        t22 * fma(p.i2xy, t23, p.i2xx * t22),
-    );
-    let t129 = p.m2 * t115;
-    let t130 = p.m2 * t116;
-    let t131 = p.m2 * t117;
-    let t132 = p.m2 * fma(t117, t117, fma(t116, t116, t115 * t115));
-    let t133 = fma(-t115, t129, t123) + t132;
-    let t134 = fma(-t116, t129, t124);
-    let t135 = fma(-t117, t129, t125);
-    let t136 = fma(-t116, t130, t126 + t132);
-    let t137 = fma(-t117, t130, t127);
-    let t138 = fma(-t117, t131, t128 + t132);
-    let t139 = fma(-dq1, t116, fma(t106, t117, t107));
-    let t140 = fma(-t105, t117, fma(dq1, t115, t108));
-    let t141 = fma(-t106, t115, t105 * t116);
-    let t142 = t106 * t125;
-    let t143 = dq1 * t124;
-    let t144 = t105 * t127;
-    let t145 = p.m2 * t139;
-    let t146 = p.m2 * t140;
-    let t147 = p.m2 * t141;
-    let t148 = p.m2 * fma(t117, t141, fma(t116, t140, t115 * t139));
-    let t149 = fma(-t30, t35, t31 * t34);
-    let t150 = fma(-t27, t34, t26 * t35);
-    let t151 = fma(-t26, t31, t27 * t30);
-    let t152 = fma(dq3, t26, t105);
-    let t153 = fma(dq3, t30, t106);
-    let t154 = fma(dq3, t34, dq1);
-    let t155 = fma(dq3, t149, t107);
-    let t156 = fma(dq3, t150, t108);
-    let t157 = dq3 * t151;
-    let t158 = fma(-t30, t154, t34 * t153);
-    let t159 = fma(-t34, t152, t26 * t154);
-    let t160 = fma(-t26, t153, t30 * t152);
-    let t161 = fma(-t30, t157, fma(t34, t156, fma(-t150, t154, t151 * t153)));
-    let t162 = fma(-t34, t155, fma(t26, t157, fma(-t151, t152, t149 * t154)));
-    let t163 = fma(-t26, t156, fma(t30, t155, fma(-t149, t153, t150 * t152)));
-    let t164 = fma(p.c3z, t26, fma(p.c3y, t25, fma(p.c3x, t24, t27)));
-    let t165 = fma(p.c3z, t30, fma(p.c3y, t29, fma(p.c3x, t28, t31)));
-    let t166 = fma(p.c3z, t34, fma(p.c3y, t33, fma(p.c3x, t32, t35)));
-    let t167 = fma(p.i3xz, t26, fma(p.i3xy, t25, p.i3xx * t24));
-    let t168 = fma(p.i3yz, t26, fma(p.i3yy, t25, p.i3xy * t24));
-    let t169 = fma(p.i3zz, t26, fma(p.i3yz, t25, p.i3xz * t24));
-    let t170 = fma(p.i3xz, t30, fma(p.i3xy, t29, p.i3xx * t28));
-    let t171 = fma(p.i3yz, t30, fma(p.i3yy, t29, p.i3xy * t28));
-    let t172 = fma(p.i3zz, t30, fma(p.i3yz, t29, p.i3xz * t28));
-    let t173 = fma(t26, t169, fma(t25, t168, t24 * t167));
-    let t174 = fma(t30, t169, fma(t29, t168, t28 * t167));
-    let t175 = fma(t34, t169, fma(t33, t168, t32 * t167));
-    let t176 = fma(t30, t172, fma(t29, t171, t28 * t170));
-    let t177 = fma(t34, t172, fma(t33, t171, t32 * t170));
-    let t178 = fma(
-        t34,
-        fma(p.i3zz, t34, fma(p.i3yz, t33, p.i3xz * t32)),
+    let t60 = fma(p.o7x, t48, t41);
+    let t61 = fma(t11, t53, t10 * t51);
+    let t62 = fma(-t11, t51, t10 * t53);
+    let t63 = -t52;
+    let t64 = fma(p.o7x, t51, t44);
+    let t65 = fma(t11, t56, t10 * t54);
+    let t66 = fma(-t11, t54, t10 * t56);
+    let t67 = -t55;
+    let t68 = fma(p.o7x, t54, t47);
+    let t69 = p.c7x * t11;
+    let t70 = p.c7y * t10;
+    let t71 = -t69 - t70;
+    let t72 = p.m5 * p.c5y;
+    let t73 = p.m6 * p.c6z;
+    let t74 = fma(p.m7, t71, t72) - t73;
+    let t75 = p.m6 * p.c6y;
+    let t76 = p.m7 * p.c7z;
+    let t77 = t75 - t76;
+    let t78 = p.m6 * p.c6x;
+    let t79 = fma(p.m7, t13 - p.o7x - t12, -t78);
+    let t80 = t69 + t70;
+    let t81 = -p.m5 - p.m6 - p.m7;
+    let t82 = t76 - t75;
+    let t83 = p.m5 * p.c5z;
+    let t84 = p.m4 * p.c4y;
+    let t85 = fma(p.m7, t80, t73 - t72);
+    let t86 = p.m4 * p.c4x;
+    let t87 = fma(p.m7, p.o7x + t12 - t13, t78);
+    let t88 = p.m5 + p.m6 + p.m7;
+    let t89 = t13 - t12;
+    let t90 = p.m3 * p.c3x;
+    let t91 = -dq1;
+    let t92 = fma(p.c2y, t15, p.c2x * t14);
+    let t93 = fma(p.c2y, t16, p.c2x * t15);
+    let t94 = p.i2xy * t15;
+    let t95 = fma(p.i2yz, t15, p.i2xz * t14);
+    let t96 = fma(t16, fma(p.i2yy, t15, p.i2xy * t14), t15 * fma(p.i2xx, t14, t94));
+    let t97 = p.m2 * t92;
+    let t98 = p.m2 * p.c2z;
+    let t99 = p.m2 * fma(t93, t93, fma(t92, t92, p.c2z * p.c2z));
+    let t100 = fma(-p.c2z, t97, t95);
+    let t101 = fma(-t93, t97, t96);
+    let t102 = dq1 * t92;
+    let t103 = -dq2 * t92;
+    let t104 = p.m2 * t102;
+    let t105 = p.m2 * t103;
+    let t106 = p.m2
+        * fma(t93, t103, fma(p.c2z, t102, t92 * fma(-dq1, p.c2z, dq2 * t93)));
+    let t107 = fma(-t20, t25, t19 * t26);
+    let t108 = dq3 * t19;
+    let t109 = fma(dq3, t25, dq1);
+    let t110 = dq3 * t107;
+    let t111 = dq2 * t25;
+    let t112 = fma(-t25, t108, t19 * t109);
+    let t113 = -dq2 * t19;
+    let t114 = fma(-t107, t109, t25 * t110);
+    let t115 = fma(-t19, t110, t107 * t108);
+    let t116 = fma(p.c3z, t19, fma(p.c3y, t18, fma(p.c3x, t17, t20)));
+    let t117 = fma(p.c3y, t22, p.c3x * t21);
+    let t118 = fma(p.c3z, t25, fma(p.c3y, t24, fma(p.c3x, t23, t26)));
+    let t119 = fma(p.i3xz, t19, fma(p.i3xy, t18, p.i3xx * t17));
+    let t120 = fma(p.i3yz, t19, fma(p.i3yy, t18, p.i3xy * t17));
+    let t121 = fma(p.i3zz, t19, fma(p.i3yz, t18, p.i3xz * t17));
+    let t122 = fma(p.i3xy, t22, p.i3xx * t21);
+    let t123 = fma(p.i3yy, t22, p.i3xy * t21);
+    let t124 = fma(t19, t121, fma(t18, t120, t17 * t119));
+    let t125 = fma(t22, t120, t21 * t119);
+    let t126 = fma(t25, t121, fma(t24, t120, t23 * t119));
+    let t127 = fma(t22, t123, t21 * t122);
+    let t128 = fma(t25, fma(p.i3yz, t22, p.i3xz * t21), fma(t24, t123, t23 * t122));
+    let t129 = fma(
+        t25,
+        fma(p.i3zz, t25, fma(p.i3yz, t24, p.i3xz * t23)),
         fma(
-            t33,
-            fma(p.i3yz, t34, fma(p.i3yy, t33, p.i3xy * t32)),
-            t32 * fma(p.i3xz, t34, fma(p.i3xy, t33, p.i3xx * t32)),
+            t24,
+            fma(p.i3yz, t25, fma(p.i3yy, t24, p.i3xy * t23)),
+            t23 * fma(p.i3xz, t25, fma(p.i3xy, t24, p.i3xx * t23)),
         ),
     );
-    let t179 = p.m3 * t164;
-    let t180 = p.m3 * t165;
-    let t181 = p.m3 * t166;
-    let t182 = p.m3 * fma(t166, t166, fma(t165, t165, t164 * t164));
-    let t183 = fma(-t164, t179, t173) + t182;
-    let t184 = fma(-t165, t179, t174);
-    let t185 = fma(-t166, t179, t175);
-    let t186 = fma(-t165, t180, t176 + t182);
-    let t187 = fma(-t166, t180, t177);
-    let t188 = fma(-t166, t181, t178 + t182);
-    let t189 = fma(-t154, t165, fma(t153, t166, t155));
-    let t190 = fma(-t152, t166, fma(t154, t164, t156));
-    let t191 = fma(-t153, t164, fma(t152, t165, t157));
-    let t192 = t153 * t175;
-    let t193 = t154 * t174;
-    let t194 = t152 * t177;
-    let t195 = p.m3 * t189;
-    let t196 = p.m3 * t190;
-    let t197 = p.m3 * t191;
-    let t198 = p.m3 * fma(t166, t191, fma(t165, t190, t164 * t189));
-    let t199 = fma(-t42, t47, t43 * t46);
-    let t200 = fma(-t39, t46, t38 * t47);
-    let t201 = fma(-t38, t43, t39 * t42);
-    let t202 = fma(dq4, t38, t152);
-    let t203 = fma(dq4, t42, t153);
-    let t204 = fma(dq4, t46, t154);
-    let t205 = fma(dq4, t199, t155);
-    let t206 = fma(dq4, t200, t156);
-    let t207 = fma(dq4, t201, t157);
-    let t208 = fma(-t42, t204, t46 * t203);
-    let t209 = fma(-t46, t202, t38 * t204);
-    let t210 = fma(-t38, t203, t42 * t202);
-    let t211 = fma(-t42, t207, fma(t46, t206, fma(-t200, t204, t201 * t203)));
-    let t212 = fma(-t46, t205, fma(t38, t207, fma(-t201, t202, t199 * t204)));
-    let t213 = fma(-t38, t206, fma(t42, t205, fma(-t199, t203, t200 * t202)));
-    let t214 = fma(p.c4z, t38, fma(p.c4y, t37, fma(p.c4x, t36, t39)));
-    let t215 = fma(p.c4z, t42, fma(p.c4y, t41, fma(p.c4x, t40, t43)));
-    let t216 = fma(p.c4z, t46, fma(p.c4y, t45, fma(p.c4x, t44, t47)));
-    let t217 = fma(p.i4xz, t38, fma(p.i4xy, t37, p.i4xx * t36));
-    let t218 = fma(p.i4yz, t38, fma(p.i4yy, t37, p.i4xy * t36));
-    let t219 = fma(p.i4zz, t38, fma(p.i4yz, t37, p.i4xz * t36));
-    let t220 = fma(p.i4xz, t42, fma(p.i4xy, t41, p.i4xx * t40));
-    let t221 = fma(p.i4yz, t42, fma(p.i4yy, t41, p.i4xy * t40));
-    let t222 = fma(p.i4zz, t42, fma(p.i4yz, t41, p.i4xz * t40));
-    let t223 = fma(t38, t219, fma(t37, t218, t36 * t217));
-    let t224 = fma(t42, t219, fma(t41, t218, t40 * t217));
-    let t225 = fma(t46, t219, fma(t45, t218, t44 * t217));
-    let t226 = fma(t42, t222, fma(t41, t221, t40 * t220));
-    let t227 = fma(t46, t222, fma(t45, t221, t44 * t220));
-    let t228 = fma(
-        t46,
-        fma(p.i4zz, t46, fma(p.i4yz, t45, p.i4xz * t44)),
+    let t130 = p.m3 * t116;
+    let t131 = p.m3 * t117;
+    let t132 = p.m3 * t118;
+    let t133 = p.m3 * fma(t118, t118, fma(t117, t117, t116 * t116));
+    let t134 = fma(-t116, t130, t124) + t133;
+    let t135 = fma(-t117, t130, t125);
+    let t136 = fma(-t118, t130, t126);
+    let t137 = fma(-t117, t131, t127 + t133);
+    let t138 = fma(-t118, t131, t128);
+    let t139 = fma(-t118, t132, t129 + t133);
+    let t140 = fma(-t109, t117, dq2 * t118);
+    let t141 = fma(-t108, t118, fma(t109, t116, t110));
+    let t142 = fma(-dq2, t116, t108 * t117);
+    let t143 = dq2 * t126;
+    let t144 = t109 * t125;
+    let t145 = t108 * t128;
+    let t146 = p.m3 * t140;
+    let t147 = p.m3 * t141;
+    let t148 = p.m3 * t142;
+    let t149 = p.m3 * fma(t118, t142, fma(t117, t141, t116 * t140));
+    let t150 = fma(-t33, t38, t34 * t37);
+    let t151 = fma(-t30, t37, t29 * t38);
+    let t152 = fma(-t29, t34, t30 * t33);
+    let t153 = fma(dq4, t29, t108);
+    let t154 = fma(dq4, t33, dq2);
+    let t155 = fma(dq4, t37, t109);
+    let t156 = dq4 * t150;
+    let t157 = fma(dq4, t151, t110);
+    let t158 = dq4 * t152;
+    let t159 = fma(-t33, t155, t37 * t154);
+    let t160 = fma(-t37, t153, t29 * t155);
+    let t161 = fma(-t29, t154, t33 * t153);
+    let t162 = fma(-t33, t158, fma(t37, t157, fma(-t151, t155, t152 * t154)));
+    let t163 = fma(-t37, t156, fma(t29, t158, fma(-t152, t153, t150 * t155)));
+    let t164 = fma(-t29, t157, fma(t33, t156, fma(-t150, t154, t151 * t153)));
+    let t165 = fma(p.c4z, t29, fma(p.c4y, t28, fma(p.c4x, t27, t30)));
+    let t166 = fma(p.c4z, t33, fma(p.c4y, t32, fma(p.c4x, t31, t34)));
+    let t167 = fma(p.c4z, t37, fma(p.c4y, t36, fma(p.c4x, t35, t38)));
+    let t168 = fma(p.i4xz, t29, fma(p.i4xy, t28, p.i4xx * t27));
+    let t169 = fma(p.i4yz, t29, fma(p.i4yy, t28, p.i4xy * t27));
+    let t170 = fma(p.i4zz, t29, fma(p.i4yz, t28, p.i4xz * t27));
+    let t171 = fma(p.i4xz, t33, fma(p.i4xy, t32, p.i4xx * t31));
+    let t172 = fma(p.i4yz, t33, fma(p.i4yy, t32, p.i4xy * t31));
+    let t173 = fma(p.i4zz, t33, fma(p.i4yz, t32, p.i4xz * t31));
+    let t174 = fma(t29, t170, fma(t28, t169, t27 * t168));
+    let t175 = fma(t33, t170, fma(t32, t169, t31 * t168));
+    let t176 = fma(t37, t170, fma(t36, t169, t35 * t168));
+    let t177 = fma(t33, t173, fma(t32, t172, t31 * t171));
+    let t178 = fma(t37, t173, fma(t36, t172, t35 * t171));
+    let t179 = fma(
+        t37,
+        fma(p.i4zz, t37, fma(p.i4yz, t36, p.i4xz * t35)),
         fma(
-            t45,
-            fma(p.i4yz, t46, fma(p.i4yy, t45, p.i4xy * t44)),
-            t44 * fma(p.i4xz, t46, fma(p.i4xy, t45, p.i4xx * t44)),
+            t36,
+            fma(p.i4yz, t37, fma(p.i4yy, t36, p.i4xy * t35)),
+            t35 * fma(p.i4xz, t37, fma(p.i4xy, t36, p.i4xx * t35)),
         ),
     );
-    let t229 = p.m4 * t214;
-    let t230 = p.m4 * t215;
-    let t231 = p.m4 * t216;
-    let t232 = p.m4 * fma(t216, t216, fma(t215, t215, t214 * t214));
-    let t233 = fma(-t214, t229, t223) + t232;
-    let t234 = fma(-t215, t229, t224);
-    let t235 = fma(-t216, t229, t225);
-    let t236 = fma(-t215, t230, t226 + t232);
-    let t237 = fma(-t216, t230, t227);
-    let t238 = fma(-t216, t231, t228 + t232);
-    let t239 = fma(-t204, t215, fma(t203, t216, t205));
-    let t240 = fma(-t202, t216, fma(t204, t214, t206));
-    let t241 = fma(-t203, t214, fma(t202, t215, t207));
-    let t242 = t203 * t225;
-    let t243 = t204 * t224;
-    let t244 = t202 * t227;
-    let t245 = p.m4 * t239;
-    let t246 = p.m4 * t240;
-    let t247 = p.m4 * t241;
-    let t248 = p.m4 * fma(t216, t241, fma(t215, t240, t214 * t239));
-    let t249 = fma(-t41, t56, t45 * t53);
-    let t250 = fma(-t45, t50, t37 * t56);
-    let t251 = fma(-t37, t53, t41 * t50);
-    let t252 = fma(dq5, t37, t202);
-    let t253 = fma(dq5, t41, t203);
-    let t254 = fma(dq5, t45, t204);
-    let t255 = fma(dq5, t249, t205);
-    let t256 = fma(dq5, t250, t206);
-    let t257 = fma(dq5, t251, t207);
-    let t258 = fma(-t41, t254, t45 * t253);
-    let t259 = fma(-t45, t252, t37 * t254);
-    let t260 = fma(-t37, t253, t41 * t252);
-    let t261 = fma(-t41, t257, fma(t45, t256, fma(-t250, t254, t251 * t253)));
-    let t262 = fma(-t45, t255, fma(t37, t257, fma(-t251, t252, t249 * t254)));
-    let t263 = fma(-t37, t256, fma(t41, t255, fma(-t249, t253, t250 * t252)));
-    let t264 = fma(p.c5z, t37, fma(p.c5y, t49, fma(p.c5x, t48, t50)));
-    let t265 = fma(p.c5z, t41, fma(p.c5y, t52, fma(p.c5x, t51, t53)));
-    let t266 = fma(p.c5z, t45, fma(p.c5y, t55, fma(p.c5x, t54, t56)));
-    let t267 = fma(p.i5xz, t37, fma(p.i5xy, t49, p.i5xx * t48));
-    let t268 = fma(p.i5yz, t37, fma(p.i5yy, t49, p.i5xy * t48));
-    let t269 = fma(p.i5zz, t37, fma(p.i5yz, t49, p.i5xz * t48));
-    let t270 = fma(p.i5xz, t41, fma(p.i5xy, t52, p.i5xx * t51));
-    let t271 = fma(p.i5yz, t41, fma(p.i5yy, t52, p.i5xy * t51));
-    let t272 = fma(p.i5zz, t41, fma(p.i5yz, t52, p.i5xz * t51));
-    let t273 = fma(t37, t269, fma(t49, t268, t48 * t267));
-    let t274 = fma(t41, t269, fma(t52, t268, t51 * t267));
-    let t275 = fma(t45, t269, fma(t55, t268, t54 * t267));
-    let t276 = fma(t41, t272, fma(t52, t271, t51 * t270));
-    let t277 = fma(t45, t272, fma(t55, t271, t54 * t270));
-    let t278 = fma(
-        t45,
-        fma(p.i5zz, t45, fma(p.i5yz, t55, p.i5xz * t54)),
+    let t180 = p.m4 * t165;
+    let t181 = p.m4 * t166;
+    let t182 = p.m4 * t167;
+    let t183 = p.m4 * fma(t167, t167, fma(t166, t166, t165 * t165));
+    let t184 = fma(-t165, t180, t174) + t183;
+    let t185 = fma(-t166, t180, t175);
+    let t186 = fma(-t167, t180, t176);
+    let t187 = fma(-t166, t181, t177 + t183);
+    let t188 = fma(-t167, t181, t178);
+    let t189 = fma(-t167, t182, t179 + t183);
+    let t190 = fma(-t155, t166, fma(t154, t167, t156));
+    let t191 = fma(-t153, t167, fma(t155, t165, t157));
+    let t192 = fma(-t154, t165, fma(t153, t166, t158));
+    let t193 = t154 * t176;
+    let t194 = t155 * t175;
+    let t195 = t153 * t178;
+    let t196 = p.m4 * t190;
+    let t197 = p.m4 * t191;
+    let t198 = p.m4 * t192;
+    let t199 = p.m4 * fma(t167, t192, fma(t166, t191, t165 * t190));
+    let t200 = fma(-t32, t47, t36 * t44);
+    let t201 = fma(-t36, t41, t28 * t47);
+    let t202 = fma(-t28, t44, t32 * t41);
+    let t203 = fma(dq5, t28, t153);
+    let t204 = fma(dq5, t32, t154);
+    let t205 = fma(dq5, t36, t155);
+    let t206 = fma(dq5, t200, t156);
+    let t207 = fma(dq5, t201, t157);
+    let t208 = fma(dq5, t202, t158);
+    let t209 = fma(-t32, t205, t36 * t204);
+    let t210 = fma(-t36, t203, t28 * t205);
+    let t211 = fma(-t28, t204, t32 * t203);
+    let t212 = fma(-t32, t208, fma(t36, t207, fma(-t201, t205, t202 * t204)));
+    let t213 = fma(-t36, t206, fma(t28, t208, fma(-t202, t203, t200 * t205)));
+    let t214 = fma(-t28, t207, fma(t32, t206, fma(-t200, t204, t201 * t203)));
+    let t215 = fma(p.c5z, t28, fma(p.c5y, t40, fma(p.c5x, t39, t41)));
+    let t216 = fma(p.c5z, t32, fma(p.c5y, t43, fma(p.c5x, t42, t44)));
+    let t217 = fma(p.c5z, t36, fma(p.c5y, t46, fma(p.c5x, t45, t47)));
+    let t218 = fma(p.i5xz, t28, fma(p.i5xy, t40, p.i5xx * t39));
+    let t219 = fma(p.i5yz, t28, fma(p.i5yy, t40, p.i5xy * t39));
+    let t220 = fma(p.i5zz, t28, fma(p.i5yz, t40, p.i5xz * t39));
+    let t221 = fma(p.i5xz, t32, fma(p.i5xy, t43, p.i5xx * t42));
+    let t222 = fma(p.i5yz, t32, fma(p.i5yy, t43, p.i5xy * t42));
+    let t223 = fma(p.i5zz, t32, fma(p.i5yz, t43, p.i5xz * t42));
+    let t224 = fma(t28, t220, fma(t40, t219, t39 * t218));
+    let t225 = fma(t32, t220, fma(t43, t219, t42 * t218));
+    let t226 = fma(t36, t220, fma(t46, t219, t45 * t218));
+    let t227 = fma(t32, t223, fma(t43, t222, t42 * t221));
+    let t228 = fma(t36, t223, fma(t46, t222, t45 * t221));
+    let t229 = fma(
+        t36,
+        fma(p.i5zz, t36, fma(p.i5yz, t46, p.i5xz * t45)),
+        fma(
+            t46,
+            fma(p.i5yz, t36, fma(p.i5yy, t46, p.i5xy * t45)),
+            t45 * fma(p.i5xz, t36, fma(p.i5xy, t46, p.i5xx * t45)),
+        ),
+    );
+    let t230 = p.m5 * t215;
+    let t231 = p.m5 * t216;
+    let t232 = p.m5 * t217;
+    let t233 = p.m5 * fma(t217, t217, fma(t216, t216, t215 * t215));
+    let t234 = fma(-t215, t230, t224) + t233;
+    let t235 = fma(-t216, t230, t225);
+    let t236 = fma(-t217, t230, t226);
+    let t237 = fma(-t216, t231, t227 + t233);
+    let t238 = fma(-t217, t231, t228);
+    let t239 = fma(-t217, t232, t229 + t233);
+    let t240 = fma(-t205, t216, fma(t204, t217, t206));
+    let t241 = fma(-t203, t217, fma(t205, t215, t207));
+    let t242 = fma(-t204, t215, fma(t203, t216, t208));
+    let t243 = t204 * t226;
+    let t244 = t205 * t225;
+    let t245 = t203 * t228;
+    let t246 = p.m5 * t240;
+    let t247 = p.m5 * t241;
+    let t248 = p.m5 * t242;
+    let t249 = p.m5 * fma(t217, t242, fma(t216, t241, t215 * t240));
+    let t250 = fma(-t47, t53, t44 * t56);
+    let t251 = fma(-t41, t56, t47 * t50);
+    let t252 = fma(-t44, t50, t41 * t53);
+    let t253 = fma(dq6, t50, t203);
+    let t254 = fma(dq6, t53, t204);
+    let t255 = fma(dq6, t56, t205);
+    let t256 = fma(dq6, t250, t206);
+    let t257 = fma(dq6, t251, t207);
+    let t258 = fma(dq6, t252, t208);
+    let t259 = fma(-t53, t255, t56 * t254);
+    let t260 = fma(-t56, t253, t50 * t255);
+    let t261 = fma(-t50, t254, t53 * t253);
+    let t262 = fma(-t53, t258, fma(t56, t257, fma(-t251, t255, t252 * t254)));
+    let t263 = fma(-t56, t256, fma(t50, t258, fma(-t252, t253, t250 * t255)));
+    let t264 = fma(-t50, t257, fma(t53, t256, fma(-t250, t254, t251 * t253)));
+    let t265 = fma(p.c6z, t50, fma(p.c6y, t49, fma(p.c6x, t48, t41)));
+    let t266 = fma(p.c6z, t53, fma(p.c6y, t52, fma(p.c6x, t51, t44)));
+    let t267 = fma(p.c6z, t56, fma(p.c6y, t55, fma(p.c6x, t54, t47)));
+    let t268 = fma(p.i6xz, t50, fma(p.i6xy, t49, p.i6xx * t48));
+    let t269 = fma(p.i6yz, t50, fma(p.i6yy, t49, p.i6xy * t48));
+    let t270 = fma(p.i6zz, t50, fma(p.i6yz, t49, p.i6xz * t48));
+    let t271 = fma(p.i6xz, t53, fma(p.i6xy, t52, p.i6xx * t51));
+    let t272 = fma(p.i6yz, t53, fma(p.i6yy, t52, p.i6xy * t51));
+    let t273 = fma(p.i6zz, t53, fma(p.i6yz, t52, p.i6xz * t51));
+    let t274 = fma(t50, t270, fma(t49, t269, t48 * t268));
+    let t275 = fma(t53, t270, fma(t52, t269, t51 * t268));
+    let t276 = fma(t56, t270, fma(t55, t269, t54 * t268));
+    let t277 = fma(t53, t273, fma(t52, t272, t51 * t271));
+    let t278 = fma(t56, t273, fma(t55, t272, t54 * t271));
+    let t279 = fma(
+        t56,
+        fma(p.i6zz, t56, fma(p.i6yz, t55, p.i6xz * t54)),
         fma(
             t55,
-            fma(p.i5yz, t45, fma(p.i5yy, t55, p.i5xy * t54)),
-            t54 * fma(p.i5xz, t45, fma(p.i5xy, t55, p.i5xx * t54)),
+            fma(p.i6yz, t56, fma(p.i6yy, t55, p.i6xy * t54)),
+            t54 * fma(p.i6xz, t56, fma(p.i6xy, t55, p.i6xx * t54)),
         ),
     );
-    let t279 = p.m5 * t264;
-    let t280 = p.m5 * t265;
-    let t281 = p.m5 * t266;
-    let t282 = p.m5 * fma(t266, t266, fma(t265, t265, t264 * t264));
-    let t283 = fma(-t264, t279, t273) + t282;
-    let t284 = fma(-t265, t279, t274);
-    let t285 = fma(-t266, t279, t275);
-    let t286 = fma(-t265, t280, t276 + t282);
-    let t287 = fma(-t266, t280, t277);
-    let t288 = fma(-t266, t281, t278 + t282);
-    let t289 = fma(-t254, t265, fma(t253, t266, t255));
-    let t290 = fma(-t252, t266, fma(t254, t264, t256));
-    let t291 = fma(-t253, t264, fma(t252, t265, t257));
-    let t292 = t253 * t275;
-    let t293 = t254 * t274;
-    let t294 = t252 * t277;
-    let t295 = p.m5 * t289;
-    let t296 = p.m5 * t290;
-    let t297 = p.m5 * t291;
-    let t298 = p.m5 * fma(t266, t291, fma(t265, t290, t264 * t289));
-    let t299 = fma(-t56, t62, t53 * t65);
-    let t300 = fma(-t50, t65, t56 * t59);
-    let t301 = fma(-t53, t59, t50 * t62);
-    let t302 = fma(dq6, t59, t252);
-    let t303 = fma(dq6, t62, t253);
-    let t304 = fma(dq6, t65, t254);
-    let t305 = fma(dq6, t299, t255);
-    let t306 = fma(dq6, t300, t256);
-    let t307 = fma(dq6, t301, t257);
-    let t308 = fma(-t62, t304, t65 * t303);
-    let t309 = fma(-t65, t302, t59 * t304);
-    let t310 = fma(-t59, t303, t62 * t302);
-    let t311 = fma(-t62, t307, fma(t65, t306, fma(-t300, t304, t301 * t303)));
-    let t312 = fma(-t65, t305, fma(t59, t307, fma(-t301, t302, t299 * t304)));
-    let t313 = fma(-t59, t306, fma(t62, t305, fma(-t299, t303, t300 * t302)));
-    let t314 = fma(p.c6z, t59, fma(p.c6y, t58, fma(p.c6x, t57, t50)));
-    let t315 = fma(p.c6z, t62, fma(p.c6y, t61, fma(p.c6x, t60, t53)));
-    let t316 = fma(p.c6z, t65, fma(p.c6y, t64, fma(p.c6x, t63, t56)));
-    let t317 = fma(p.i6xz, t59, fma(p.i6xy, t58, p.i6xx * t57));
-    let t318 = fma(p.i6yz, t59, fma(p.i6yy, t58, p.i6xy * t57));
-    let t319 = fma(p.i6zz, t59, fma(p.i6yz, t58, p.i6xz * t57));
-    let t320 = fma(p.i6xz, t62, fma(p.i6xy, t61, p.i6xx * t60));
-    let t321 = fma(p.i6yz, t62, fma(p.i6yy, t61, p.i6xy * t60));
-    let t322 = fma(p.i6zz, t62, fma(p.i6yz, t61, p.i6xz * t60));
-    let t323 = fma(t59, t319, fma(t58, t318, t57 * t317));
-    let t324 = fma(t62, t319, fma(t61, t318, t60 * t317));
-    let t325 = fma(t65, t319, fma(t64, t318, t63 * t317));
-    let t326 = fma(t62, t322, fma(t61, t321, t60 * t320));
-    let t327 = fma(t65, t322, fma(t64, t321, t63 * t320));
-    let t328 = fma(
-        t65,
-        fma(p.i6zz, t65, fma(p.i6yz, t64, p.i6xz * t63)),
+    let t280 = p.m6 * t265;
+    let t281 = p.m6 * t266;
+    let t282 = p.m6 * t267;
+    let t283 = p.m6 * fma(t267, t267, fma(t266, t266, t265 * t265));
+    let t284 = fma(-t265, t280, t274) + t283;
+    let t285 = fma(-t266, t280, t275);
+    let t286 = fma(-t267, t280, t276);
+    let t287 = fma(-t266, t281, t277 + t283);
+    let t288 = fma(-t267, t281, t278);
+    let t289 = fma(-t267, t282, t279 + t283);
+    let t290 = fma(-t255, t266, fma(t254, t267, t256));
+    let t291 = fma(-t253, t267, fma(t255, t265, t257));
+    let t292 = fma(-t254, t265, fma(t253, t266, t258));
+    let t293 = t254 * t276;
+    let t294 = t255 * t275;
+    let t295 = t253 * t278;
+    let t296 = p.m6 * t290;
+    let t297 = p.m6 * t291;
+    let t298 = p.m6 * t292;
+    let t299 = p.m6 * fma(t267, t292, fma(t266, t291, t265 * t290));
+    let t300 = fma(-t63, t68, t64 * t67);
+    let t301 = fma(-t60, t67, t59 * t68);
+    let t302 = fma(-t59, t64, t60 * t63);
+    let t303 = fma(dq7, t59, t253);
+    let t304 = fma(dq7, t63, t254);
+    let t305 = fma(dq7, t67, t255);
+    let t306 = fma(dq7, t300, t256);
+    let t307 = fma(dq7, t301, t257);
+    let t308 = fma(dq7, t302, t258);
+    let t309 = fma(-t63, t305, t67 * t304);
+    let t310 = fma(-t67, t303, t59 * t305);
+    let t311 = fma(-t59, t304, t63 * t303);
+    let t312 = fma(-t63, t308, fma(t67, t307, fma(-t301, t305, t302 * t304)));
+    let t313 = fma(-t67, t306, fma(t59, t308, fma(-t302, t303, t300 * t305)));
+    let t314 = fma(-t59, t307, fma(t63, t306, fma(-t300, t304, t301 * t303)));
+    let t315 = fma(p.c7z, t59, fma(p.c7y, t58, fma(p.c7x, t57, t60)));
+    let t316 = fma(p.c7z, t63, fma(p.c7y, t62, fma(p.c7x, t61, t64)));
+    let t317 = fma(p.c7z, t67, fma(p.c7y, t66, fma(p.c7x, t65, t68)));
+    let t318 = fma(p.i7xz, t59, fma(p.i7xy, t58, p.i7xx * t57));
+    let t319 = fma(p.i7yz, t59, fma(p.i7yy, t58, p.i7xy * t57));
+    let t320 = fma(p.i7zz, t59, fma(p.i7yz, t58, p.i7xz * t57));
+    let t321 = fma(p.i7xz, t63, fma(p.i7xy, t62, p.i7xx * t61));
+    let t322 = fma(p.i7yz, t63, fma(p.i7yy, t62, p.i7xy * t61));
+    let t323 = fma(p.i7zz, t63, fma(p.i7yz, t62, p.i7xz * t61));
+    let t324 = fma(t59, t320, fma(t58, t319, t57 * t318));
+    let t325 = fma(t63, t320, fma(t62, t319, t61 * t318));
+    let t326 = fma(t67, t320, fma(t66, t319, t65 * t318));
+    let t327 = fma(t63, t323, fma(t62, t322, t61 * t321));
+    let t328 = fma(t67, t323, fma(t66, t322, t65 * t321));
+    let t329 = fma(
+        t67,
+        fma(p.i7zz, t67, fma(p.i7yz, t66, p.i7xz * t65)),
         fma(
-            t64,
-            fma(p.i6yz, t65, fma(p.i6yy, t64, p.i6xy * t63)),
-            t63 * fma(p.i6xz, t65, fma(p.i6xy, t64, p.i6xx * t63)),
+            t66,
+            fma(p.i7yz, t67, fma(p.i7yy, t66, p.i7xy * t65)),
+            t65 * fma(p.i7xz, t67, fma(p.i7xy, t66, p.i7xx * t65)),
         ),
     );
-    let t329 = p.m6 * t314;
-    let t330 = p.m6 * t315;
-    let t331 = p.m6 * t316;
-    let t332 = p.m6 * fma(t316, t316, fma(t315, t315, t314 * t314));
-    let t333 = fma(-t314, t329, t323) + t332;
-    let t334 = fma(-t315, t329, t324);
-    let t335 = fma(-t316, t329, t325);
-    let t336 = fma(-t315, t330, t326 + t332);
-    let t337 = fma(-t316, t330, t327);
-    let t338 = fma(-t316, t331, t328 + t332);
-    let t339 = fma(-t304, t315, fma(t303, t316, t305));
-    let t340 = fma(-t302, t316, fma(t304, t314, t306));
-    let t341 = fma(-t303, t314, fma(t302, t315, t307));
-    let t342 = t303 * t325;
-    let t343 = t304 * t324;
-    let t344 = t302 * t327;
-    let t345 = p.m6 * t339;
-    let t346 = p.m6 * t340;
-    let t347 = p.m6 * t341;
-    let t348 = p.m6 * fma(t316, t341, fma(t315, t340, t314 * t339));
-    let t349 = fma(-t72, t77, t73 * t76);
-    let t350 = fma(-t69, t76, t68 * t77);
-    let t351 = fma(-t68, t73, t69 * t72);
-    let t352 = fma(dq7, t68, t302);
-    let t353 = fma(dq7, t72, t303);
-    let t354 = fma(dq7, t76, t304);
-    let t355 = fma(dq7, t349, t305);
-    let t356 = fma(dq7, t350, t306);
-    let t357 = fma(dq7, t351, t307);
-    let t358 = fma(-t72, t354, t76 * t353);
-    let t359 = fma(-t76, t352, t68 * t354);
-    let t360 = fma(-t68, t353, t72 * t352);
-    let t361 = fma(-t72, t357, fma(t76, t356, fma(-t350, t354, t351 * t353)));
-    let t362 = fma(-t76, t355, fma(t68, t357, fma(-t351, t352, t349 * t354)));
-    let t363 = fma(-t68, t356, fma(t72, t355, fma(-t349, t353, t350 * t352)));
-    let t364 = fma(p.c7z, t68, fma(p.c7y, t67, fma(p.c7x, t66, t69)));
-    let t365 = fma(p.c7z, t72, fma(p.c7y, t71, fma(p.c7x, t70, t73)));
-    let t366 = fma(p.c7z, t76, fma(p.c7y, t75, fma(p.c7x, t74, t77)));
-    let t367 = fma(p.i7xz, t68, fma(p.i7xy, t67, p.i7xx * t66));
-    let t368 = fma(p.i7yz, t68, fma(p.i7yy, t67, p.i7xy * t66));
-    let t369 = fma(p.i7zz, t68, fma(p.i7yz, t67, p.i7xz * t66));
-    let t370 = fma(p.i7xz, t72, fma(p.i7xy, t71, p.i7xx * t70));
-    let t371 = fma(p.i7yz, t72, fma(p.i7yy, t71, p.i7xy * t70));
-    let t372 = fma(p.i7zz, t72, fma(p.i7yz, t71, p.i7xz * t70));
-    let t373 = fma(t68, t369, fma(t67, t368, t66 * t367));
-    let t374 = fma(t72, t369, fma(t71, t368, t70 * t367));
-    let t375 = fma(t76, t369, fma(t75, t368, t74 * t367));
-    let t376 = fma(t72, t372, fma(t71, t371, t70 * t370));
-    let t377 = fma(t76, t372, fma(t75, t371, t74 * t370));
-    let t378 = fma(
-        t76,
-        fma(p.i7zz, t76, fma(p.i7yz, t75, p.i7xz * t74)),
+    let t330 = p.m7 * t315;
+    let t331 = p.m7 * t316;
+    let t332 = p.m7 * t317;
+    let t333 = p.m7 * fma(t317, t317, fma(t316, t316, t315 * t315));
+    let t334 = fma(-t315, t330, t324) + t333;
+    let t335 = fma(-t316, t330, t325);
+    let t336 = fma(-t317, t330, t326);
+    let t337 = fma(-t316, t331, t327 + t333);
+    let t338 = fma(-t317, t331, t328);
+    let t339 = fma(-t317, t332, t329 + t333);
+    let t340 = fma(-t305, t316, fma(t304, t317, t306));
+    let t341 = fma(-t303, t317, fma(t305, t315, t307));
+    let t342 = fma(-t304, t315, fma(t303, t316, t308));
+    let t343 = t304 * t326;
+    let t344 = t305 * t325;
+    let t345 = t303 * t328;
+    let t346 = p.m7 * t340;
+    let t347 = p.m7 * t341;
+    let t348 = p.m7 * t342;
+    let t349 = p.m7 * fma(t317, t342, fma(t316, t341, t315 * t340));
+    let t350 = fma(-2.0 * t315, t346, fma(2.0, t349, fma(-2.0, t344, 2.0 * t343)));
+    let t0_f = fma(-t305, t327, fma(t304, t328, fma(-t303, t326, t305 * t324)));
+    let t351 = fma(-t315, t347, fma(-t316, t346, t0_f));
+    let t1_f = fma(-t305, t328, fma(t304, t329, fma(-t304, t324, t303 * t325)));
+    let t352 = fma(-t315, t348, fma(-t317, t346, t1_f));
+    let t353 = fma(-2.0 * t316, t347, fma(2.0, t349, fma(-2.0, t345, 2.0 * t344)));
+    let t2_f = fma(-t303, t329, fma(t305, t326, fma(-t304, t325, t303 * t327)));
+    let t354 = fma(-t316, t348, fma(-t317, t347, t2_f));
+    let t355 = fma(-2.0 * t317, t348, fma(2.0, t349, fma(-2.0, t343, 2.0 * t345)));
+    let t3_f = fma(t308, t331, fma(t305, t336, fma(t304, t335, t303 * t334)));
+    let t356 = fma(-t307, t332, t3_f);
+    let t4_f = fma(t306, t332, fma(t305, t338, fma(t304, t337, t303 * t335)));
+    let t357 = fma(-t308, t330, t4_f);
+    let t5_f = fma(t307, t330, fma(t305, t339, fma(t304, t338, t303 * t336)));
+    let t358 = fma(-t306, t331, t5_f);
+    let t359 = fma(t304, t332, fma(-t305, t331, p.m7 * t306));
+    let t360 = fma(t305, t330, fma(-t303, t332, p.m7 * t307));
+    let t361 = fma(t303, t331, fma(-t304, t330, p.m7 * t308));
+    let t6_f = fma(t302, t331, fma(t67, t336, fma(t63, t335, t59 * t334)));
+    let t362 = fma(-t301, t332, t6_f);
+    let t7_f = fma(t300, t332, fma(t67, t338, fma(t63, t337, t59 * t335)));
+    let t363 = fma(-t302, t330, t7_f);
+    let t8_f = fma(t301, t330, fma(t67, t339, fma(t63, t338, t59 * t336)));
+    let t364 = fma(-t300, t331, t8_f);
+    let t365 = fma(t63, t332, fma(-t67, t331, p.m7 * t300));
+    let t366 = fma(t67, t330, fma(-t59, t332, p.m7 * t301));
+    let t367 = fma(t59, t331, fma(-t63, t330, p.m7 * t302));
+    let t368 = t59 * t350;
+    let t369 = t63 * t351;
+    let t370 = t67 * t352;
+    let t371 = t59 * t351;
+    let t372 = t63 * t353;
+    let t373 = t67 * t354;
+    let t374 = t59 * t352;
+    let t375 = t63 * t354;
+    let t376 = t67 * t355;
+    let t377 = t302 * t347;
+    let t378 = t301 * t348;
+    let t379 = t300 * t348;
+    let t380 = t302 * t346;
+    let t381 = t301 * t346;
+    let t382 = t300 * t347;
+    let t383 = t67 * t347;
+    let t384 = t63 * t348;
+    let t385 = t59 * t348;
+    let t386 = t67 * t346;
+    let t387 = t63 * t346;
+    let t388 = t59 * t347;
+    let t389 = t63 * t358;
+    let t390 = t67 * t357;
+    let t391 = t67 * t356;
+    let t392 = t59 * t358;
+    let t393 = t59 * t357;
+    let t394 = t63 * t356;
+    let t395 = t301 * t361;
+    let t396 = t302 * t360;
+    let t397 = t302 * t359;
+    let t398 = t300 * t361;
+    let t399 = t300 * t360;
+    let t400 = t301 * t359;
+    let t401 = t63 * t361;
+    let t402 = t67 * t360;
+    let t403 = t67 * t359;
+    let t404 = t59 * t361;
+    let t405 = t59 * t360;
+    let t406 = t63 * t359;
+    let t9_f = fma(t314, t331, fma(t311, t336, fma(t310, t335, t309 * t334)));
+    let t10_f = fma(0.5, t369, fma(0.5, t368, fma(-t313, t332, t9_f)));
+    let t11_f = fma(-0.5, t378, fma(0.5, t377, fma(0.5, t370, t10_f)));
+    let t12_f = fma(0.5, t395, fma(-0.5, t390, fma(0.5, t389, t11_f)));
+    let t407 = fma(-0.5, t396, t12_f);
+    let t13_f = fma(t312, t332, fma(t311, t338, fma(t310, t337, t309 * t335)));
+    let t14_f = fma(0.5, t372, fma(0.5, t371, fma(-t314, t330, t13_f)));
+    let t15_f = fma(-0.5, t380, fma(0.5, t379, fma(0.5, t373, t14_f)));
+    let t16_f = fma(0.5, t397, fma(-0.5, t392, fma(0.5, t391, t15_f)));
+    let t408 = fma(-0.5, t398, t16_f);
+    let t17_f = fma(t313, t330, fma(t311, t339, fma(t310, t338, t309 * t336)));
+    let t18_f = fma(0.5, t375, fma(0.5, t374, fma(-t312, t331, t17_f)));
+    let t19_f = fma(-0.5, t382, fma(0.5, t381, fma(0.5, t376, t18_f)));
+    let t20_f = fma(0.5, t399, fma(-0.5, t394, fma(0.5, t393, t19_f)));
+    let t409 = fma(-0.5, t400, t20_f);
+    let t21_f = fma(-0.5, t383, fma(t310, t332, fma(-t311, t331, p.m7 * t312)));
+    let t410 = fma(-0.5, t402, fma(0.5, t401, fma(0.5, t384, t21_f)));
+    let t22_f = fma(-0.5, t385, fma(t311, t330, fma(-t309, t332, p.m7 * t313)));
+    let t411 = fma(-0.5, t404, fma(0.5, t403, fma(0.5, t386, t22_f)));
+    let t23_f = fma(-0.5, t387, fma(t309, t331, fma(-t310, t330, p.m7 * t314)));
+    let t412 = fma(-0.5, t406, fma(0.5, t405, fma(0.5, t388, t23_f)));
+    let t24_f = fma(0.5, t377, fma(0.5, t370, fma(0.5, t369, 0.5 * t368)));
+    let t25_f = fma(0.5, t390, fma(-0.5, t389, fma(-0.5, t378, t24_f)));
+    let t413 = fma(0.5, t396, fma(-0.5, t395, t25_f));
+    let t26_f = fma(0.5, t379, fma(0.5, t373, fma(0.5, t372, 0.5 * t371)));
+    let t27_f = fma(0.5, t392, fma(-0.5, t391, fma(-0.5, t380, t26_f)));
+    let t414 = fma(0.5, t398, fma(-0.5, t397, t27_f));
+    let t28_f = fma(0.5, t381, fma(0.5, t376, fma(0.5, t375, 0.5 * t374)));
+    let t29_f = fma(0.5, t394, fma(-0.5, t393, fma(-0.5, t382, t28_f)));
+    let t415 = fma(0.5, t400, fma(-0.5, t399, t29_f));
+    let t416 = fma(0.5, t402, fma(-0.5, t401, fma(-0.5, t383, 0.5 * t384)));
+    let t417 = fma(0.5, t404, fma(-0.5, t403, fma(-0.5, t385, 0.5 * t386)));
+    let t418 = fma(0.5, t406, fma(-0.5, t405, fma(-0.5, t387, 0.5 * t388)));
+    let t419 = p.m6 + p.m7;
+    let t420 = t280 + t330;
+    let t421 = t281 + t331;
+    let t422 = t282 + t332;
+    let t423 = t284 + t334;
+    let t424 = t285 + t335;
+    let t425 = t286 + t336;
+    let t426 = t287 + t337;
+    let t427 = t288 + t338;
+    let t428 = t289 + t339;
+    let t429 = t296 + t346;
+    let t430 = t297 + t347;
+    let t431 = t298 + t348;
+    let t432 = fma(-2.0 * t265, t296, fma(2.0, t299, fma(-2.0, t294, 2.0 * t293)))
+        + t350;
+    let t30_f = fma(-t255, t277, fma(t254, t278, fma(-t253, t276, t255 * t274)));
+    let t433 = fma(-t265, t297, fma(-t266, t296, t30_f)) + t351;
+    let t31_f = fma(-t255, t278, fma(t254, t279, fma(-t254, t274, t253 * t275)));
+    let t434 = fma(-t265, t298, fma(-t267, t296, t31_f)) + t352;
+    let t435 = fma(-2.0 * t266, t297, fma(2.0, t299, fma(-2.0, t295, 2.0 * t294)))
+        + t353;
+    let t32_f = fma(-t253, t279, fma(t255, t276, fma(-t254, t275, t253 * t277)));
+    let t436 = fma(-t266, t298, fma(-t267, t297, t32_f)) + t354;
+    let t437 = fma(-2.0 * t267, t298, fma(2.0, t299, fma(-2.0, t293, 2.0 * t295)))
+        + t355;
+    let t33_f = fma(t258, t281, fma(t255, t286, fma(t254, t285, t253 * t284)));
+    let t438 = fma(-t257, t282, t33_f) + t356;
+    let t34_f = fma(t256, t282, fma(t255, t288, fma(t254, t287, t253 * t285)));
+    let t439 = fma(-t258, t280, t34_f) + t357;
+    let t35_f = fma(t257, t280, fma(t255, t289, fma(t254, t288, t253 * t286)));
+    let t440 = fma(-t256, t281, t35_f) + t358;
+    let t441 = fma(t254, t282, fma(-t255, t281, p.m6 * t256)) + t359;
+    let t442 = fma(t255, t280, fma(-t253, t282, p.m6 * t257)) + t360;
+    let t443 = fma(t253, t281, fma(-t254, t280, p.m6 * t258)) + t361;
+    let t36_f = fma(t252, t421, fma(t56, t425, fma(t53, t424, t50 * t423)));
+    let t444 = fma(-t251, t422, t36_f);
+    let t37_f = fma(t250, t422, fma(t56, t427, fma(t53, t426, t50 * t424)));
+    let t445 = fma(-t252, t420, t37_f);
+    let t38_f = fma(t251, t420, fma(t56, t428, fma(t53, t427, t50 * t425)));
+    let t446 = fma(-t250, t421, t38_f);
+    let t447 = fma(t53, t422, fma(-t56, t421, t250 * t419));
+    let t448 = fma(t56, t420, fma(-t50, t422, t251 * t419));
+    let t449 = fma(t50, t421, fma(-t53, t420, t252 * t419));
+    let t450 = t50 * t432;
+    let t451 = t53 * t433;
+    let t452 = t56 * t434;
+    let t453 = t50 * t433;
+    let t454 = t53 * t435;
+    let t455 = t56 * t436;
+    let t456 = t50 * t434;
+    let t457 = t53 * t436;
+    let t458 = t56 * t437;
+    let t459 = t252 * t430;
+    let t460 = t251 * t431;
+    let t461 = t250 * t431;
+    let t462 = t252 * t429;
+    let t463 = t251 * t429;
+    let t464 = t250 * t430;
+    let t465 = t56 * t430;
+    let t466 = t53 * t431;
+    let t467 = t50 * t431;
+    let t468 = t56 * t429;
+    let t469 = t53 * t429;
+    let t470 = t50 * t430;
+    let t471 = t53 * t440;
+    let t472 = t56 * t439;
+    let t473 = t56 * t438;
+    let t474 = t50 * t440;
+    let t475 = t50 * t439;
+    let t476 = t53 * t438;
+    let t477 = t251 * t443;
+    let t478 = t252 * t442;
+    let t479 = t252 * t441;
+    let t480 = t250 * t443;
+    let t481 = t250 * t442;
+    let t482 = t251 * t441;
+    let t483 = t53 * t443;
+    let t484 = t56 * t442;
+    let t485 = t56 * t441;
+    let t486 = t50 * t443;
+    let t487 = t50 * t442;
+    let t488 = t53 * t441;
+    let t39_f = fma(t264, t421, fma(t261, t425, fma(t260, t424, t259 * t423)));
+    let t40_f = fma(0.5, t451, fma(0.5, t450, fma(-t263, t422, t39_f)));
+    let t41_f = fma(-0.5, t460, fma(0.5, t459, fma(0.5, t452, t40_f)));
+    let t42_f = fma(0.5, t477, fma(-0.5, t472, fma(0.5, t471, t41_f)));
+    let t489 = fma(-0.5, t478, t42_f);
+    let t43_f = fma(t262, t422, fma(t261, t427, fma(t260, t426, t259 * t424)));
+    let t44_f = fma(0.5, t454, fma(0.5, t453, fma(-t264, t420, t43_f)));
+    let t45_f = fma(-0.5, t462, fma(0.5, t461, fma(0.5, t455, t44_f)));
+    let t46_f = fma(0.5, t479, fma(-0.5, t474, fma(0.5, t473, t45_f)));
+    let t490 = fma(-0.5, t480, t46_f);
+    let t47_f = fma(t263, t420, fma(t261, t428, fma(t260, t427, t259 * t425)));
+    let t48_f = fma(0.5, t457, fma(0.5, t456, fma(-t262, t421, t47_f)));
+    let t49_f = fma(-0.5, t464, fma(0.5, t463, fma(0.5, t458, t48_f)));
+    let t50_f = fma(0.5, t481, fma(-0.5, t476, fma(0.5, t475, t49_f)));
+    let t491 = fma(-0.5, t482, t50_f);
+    let t51_f = fma(-0.5, t465, fma(t260, t422, fma(-t261, t421, t262 * t419)));
+    let t492 = fma(-0.5, t484, fma(0.5, t483, fma(0.5, t466, t51_f)));
+    let t52_f = fma(-0.5, t467, fma(t261, t420, fma(-t259, t422, t263 * t419)));
+    let t493 = fma(-0.5, t486, fma(0.5, t485, fma(0.5, t468, t52_f)));
+    let t53_f = fma(-0.5, t469, fma(t259, t421, fma(-t260, t420, t264 * t419)));
+    let t494 = fma(-0.5, t488, fma(0.5, t487, fma(0.5, t470, t53_f)));
+    let t54_f = fma(0.5, t459, fma(0.5, t452, fma(0.5, t451, 0.5 * t450)));
+    let t55_f = fma(0.5, t472, fma(-0.5, t471, fma(-0.5, t460, t54_f)));
+    let t495 = fma(0.5, t478, fma(-0.5, t477, t55_f));
+    let t56_f = fma(0.5, t461, fma(0.5, t455, fma(0.5, t454, 0.5 * t453)));
+    let t57_f = fma(0.5, t474, fma(-0.5, t473, fma(-0.5, t462, t56_f)));
+    let t496 = fma(0.5, t480, fma(-0.5, t479, t57_f));
+    let t58_f = fma(0.5, t463, fma(0.5, t458, fma(0.5, t457, 0.5 * t456)));
+    let t59_f = fma(0.5, t476, fma(-0.5, t475, fma(-0.5, t464, t58_f)));
+    let t497 = fma(0.5, t482, fma(-0.5, t481, t59_f));
+    let t498 = fma(0.5, t484, fma(-0.5, t483, fma(-0.5, t465, 0.5 * t466)));
+    let t499 = fma(0.5, t486, fma(-0.5, t485, fma(-0.5, t467, 0.5 * t468)));
+    let t500 = fma(0.5, t488, fma(-0.5, t487, fma(-0.5, t469, 0.5 * t470)));
+    let t501 = p.m5 + t419;
+    let t502 = t230 + t420;
+    let t503 = t231 + t421;
+    let t504 = t232 + t422;
+    let t505 = t234 + t423;
+    let t506 = t235 + t424;
+    let t507 = t236 + t425;
+    let t508 = t237 + t426;
+    let t509 = t238 + t427;
+    let t510 = t239 + t428;
+    let t511 = t246 + t429;
+    let t512 = t247 + t430;
+    let t513 = t248 + t431;
+    let t514 = fma(-2.0 * t215, t246, fma(2.0, t249, fma(-2.0, t244, 2.0 * t243)))
+        + t432;
+    let t60_f = fma(-t205, t227, fma(t204, t228, fma(-t203, t226, t205 * t224)));
+    let t515 = fma(-t215, t247, fma(-t216, t246, t60_f)) + t433;
+    let t61_f = fma(-t205, t228, fma(t204, t229, fma(-t204, t224, t203 * t225)));
+    let t516 = fma(-t215, t248, fma(-t217, t246, t61_f)) + t434;
+    let t517 = fma(-2.0 * t216, t247, fma(2.0, t249, fma(-2.0, t245, 2.0 * t244)))
+        + t435;
+    let t62_f = fma(-t203, t229, fma(t205, t226, fma(-t204, t225, t203 * t227)));
+    let t518 = fma(-t216, t248, fma(-t217, t247, t62_f)) + t436;
+    let t519 = fma(-2.0 * t217, t248, fma(2.0, t249, fma(-2.0, t243, 2.0 * t245)))
+        + t437;
+    let t63_f = fma(t208, t231, fma(t205, t236, fma(t204, t235, t203 * t234)));
+    let t520 = fma(-t207, t232, t63_f) + t438;
+    let t64_f = fma(t206, t232, fma(t205, t238, fma(t204, t237, t203 * t235)));
+    let t521 = fma(-t208, t230, t64_f) + t439;
+    let t65_f = fma(t207, t230, fma(t205, t239, fma(t204, t238, t203 * t236)));
+    let t522 = fma(-t206, t231, t65_f) + t440;
+    let t523 = fma(t204, t232, fma(-t205, t231, p.m5 * t206)) + t441;
+    let t524 = fma(t205, t230, fma(-t203, t232, p.m5 * t207)) + t442;
+    let t525 = fma(t203, t231, fma(-t204, t230, p.m5 * t208)) + t443;
+    let t66_f = fma(t202, t503, fma(t36, t507, fma(t32, t506, t28 * t505)));
+    let t526 = fma(-t201, t504, t66_f);
+    let t67_f = fma(t200, t504, fma(t36, t509, fma(t32, t508, t28 * t506)));
+    let t527 = fma(-t202, t502, t67_f);
+    let t68_f = fma(t201, t502, fma(t36, t510, fma(t32, t509, t28 * t507)));
+    let t528 = fma(-t200, t503, t68_f);
+    let t529 = fma(t32, t504, fma(-t36, t503, t200 * t501));
+    let t530 = fma(t36, t502, fma(-t28, t504, t201 * t501));
+    let t531 = fma(t28, t503, fma(-t32, t502, t202 * t501));
+    let t532 = t28 * t514;
+    let t533 = t32 * t515;
+    let t534 = t36 * t516;
+    let t535 = t28 * t515;
+    let t536 = t32 * t517;
+    let t537 = t36 * t518;
+    let t538 = t28 * t516;
+    let t539 = t32 * t518;
+    let t540 = t36 * t519;
+    let t541 = t202 * t512;
+    let t542 = t201 * t513;
+    let t543 = t200 * t513;
+    let t544 = t202 * t511;
+    let t545 = t201 * t511;
+    let t546 = t200 * t512;
+    let t547 = t36 * t512;
+    let t548 = t32 * t513;
+    let t549 = t28 * t513;
+    let t550 = t36 * t511;
+    let t551 = t32 * t511;
+    let t552 = t28 * t512;
+    let t553 = t32 * t522;
+    let t554 = t36 * t521;
+    let t555 = t36 * t520;
+    let t556 = t28 * t522;
+    let t557 = t28 * t521;
+    let t558 = t32 * t520;
+    let t559 = t201 * t525;
+    let t560 = t202 * t524;
+    let t561 = t202 * t523;
+    let t562 = t200 * t525;
+    let t563 = t200 * t524;
+    let t564 = t201 * t523;
+    let t565 = t32 * t525;
+    let t566 = t36 * t524;
+    let t567 = t36 * t523;
+    let t568 = t28 * t525;
+    let t569 = t28 * t524;
+    let t570 = t32 * t523;
+    let t69_f = fma(t214, t503, fma(t211, t507, fma(t210, t506, t209 * t505)));
+    let t70_f = fma(0.5, t533, fma(0.5, t532, fma(-t213, t504, t69_f)));
+    let t71_f = fma(-0.5, t542, fma(0.5, t541, fma(0.5, t534, t70_f)));
+    let t72_f = fma(0.5, t559, fma(-0.5, t554, fma(0.5, t553, t71_f)));
+    let t571 = fma(-0.5, t560, t72_f);
+    let t73_f = fma(t212, t504, fma(t211, t509, fma(t210, t508, t209 * t506)));
+    let t74_f = fma(0.5, t536, fma(0.5, t535, fma(-t214, t502, t73_f)));
+    let t75_f = fma(-0.5, t544, fma(0.5, t543, fma(0.5, t537, t74_f)));
+    let t76_f = fma(0.5, t561, fma(-0.5, t556, fma(0.5, t555, t75_f)));
+    let t572 = fma(-0.5, t562, t76_f);
+    let t77_f = fma(t213, t502, fma(t211, t510, fma(t210, t509, t209 * t507)));
+    let t78_f = fma(0.5, t539, fma(0.5, t538, fma(-t212, t503, t77_f)));
+    let t79_f = fma(-0.5, t546, fma(0.5, t545, fma(0.5, t540, t78_f)));
+    let t80_f = fma(0.5, t563, fma(-0.5, t558, fma(0.5, t557, t79_f)));
+    let t573 = fma(-0.5, t564, t80_f);
+    let t81_f = fma(-0.5, t549, fma(t211, t502, fma(-t209, t504, t213 * t501)));
+    let t574 = fma(-0.5, t568, fma(0.5, t567, fma(0.5, t550, t81_f)));
+    let t82_f = fma(0.5, t541, fma(0.5, t534, fma(0.5, t533, 0.5 * t532)));
+    let t83_f = fma(0.5, t554, fma(-0.5, t553, fma(-0.5, t542, t82_f)));
+    let t575 = fma(0.5, t560, fma(-0.5, t559, t83_f));
+    let t84_f = fma(0.5, t543, fma(0.5, t537, fma(0.5, t536, 0.5 * t535)));
+    let t85_f = fma(0.5, t556, fma(-0.5, t555, fma(-0.5, t544, t84_f)));
+    let t576 = fma(0.5, t562, fma(-0.5, t561, t85_f));
+    let t86_f = fma(0.5, t545, fma(0.5, t540, fma(0.5, t539, 0.5 * t538)));
+    let t87_f = fma(0.5, t558, fma(-0.5, t557, fma(-0.5, t546, t86_f)));
+    let t577 = fma(0.5, t564, fma(-0.5, t563, t87_f));
+    let t578 = fma(0.5, t566, fma(-0.5, t565, fma(-0.5, t547, 0.5 * t548)));
+    let t579 = fma(0.5, t568, fma(-0.5, t567, fma(-0.5, t549, 0.5 * t550)));
+    let t580 = fma(0.5, t570, fma(-0.5, t569, fma(-0.5, t551, 0.5 * t552)));
+    let t581 = p.m4 + t501;
+    let t582 = t180 + t502;
+    let t583 = t181 + t503;
+    let t584 = t182 + t504;
+    let t585 = t184 + t505;
+    let t586 = t185 + t506;
+    let t587 = t186 + t507;
+    let t588 = t187 + t508;
+    let t589 = t188 + t509;
+    let t590 = t189 + t510;
+    let t591 = t196 + t511;
+    let t592 = t197 + t512;
+    let t593 = t198 + t513;
+    let t594 = fma(-2.0 * t165, t196, fma(2.0, t199, fma(-2.0, t194, 2.0 * t193)))
+        + t514;
+    let t88_f = fma(-t155, t177, fma(t154, t178, fma(-t153, t176, t155 * t174)));
+    let t595 = fma(-t165, t197, fma(-t166, t196, t88_f)) + t515;
+    let t89_f = fma(-t155, t178, fma(t154, t179, fma(-t154, t174, t153 * t175)));
+    let t596 = fma(-t165, t198, fma(-t167, t196, t89_f)) + t516;
+    let t597 = fma(-2.0 * t166, t197, fma(2.0, t199, fma(-2.0, t195, 2.0 * t194)))
+        + t517;
+    let t90_f = fma(-t153, t179, fma(t155, t176, fma(-t154, t175, t153 * t177)));
+    let t598 = fma(-t166, t198, fma(-t167, t197, t90_f)) + t518;
+    let t599 = fma(-2.0 * t167, t198, fma(2.0, t199, fma(-2.0, t193, 2.0 * t195)))
+        + t519;
+    let t91_f = fma(t158, t181, fma(t155, t186, fma(t154, t185, t153 * t184)));
+    let t600 = fma(-t157, t182, t91_f) + t520;
+    let t92_f = fma(t156, t182, fma(t155, t188, fma(t154, t187, t153 * t185)));
+    let t601 = fma(-t158, t180, t92_f) + t521;
+    let t93_f = fma(t157, t180, fma(t155, t189, fma(t154, t188, t153 * t186)));
+    let t602 = fma(-t156, t181, t93_f) + t522;
+    let t603 = fma(t154, t182, fma(-t155, t181, p.m4 * t156)) + t523;
+    let t604 = fma(t155, t180, fma(-t153, t182, p.m4 * t157)) + t524;
+    let t605 = fma(t153, t181, fma(-t154, t180, p.m4 * t158)) + t525;
+    let t94_f = fma(t152, t583, fma(t37, t587, fma(t33, t586, t29 * t585)));
+    let t606 = fma(-t151, t584, t94_f);
+    let t95_f = fma(t150, t584, fma(t37, t589, fma(t33, t588, t29 * t586)));
+    let t607 = fma(-t152, t582, t95_f);
+    let t96_f = fma(t151, t582, fma(t37, t590, fma(t33, t589, t29 * t587)));
+    let t608 = fma(-t150, t583, t96_f);
+    let t609 = fma(t33, t584, fma(-t37, t583, t150 * t581));
+    let t610 = fma(t37, t582, fma(-t29, t584, t151 * t581));
+    let t611 = fma(t29, t583, fma(-t33, t582, t152 * t581));
+    let t612 = t29 * t594;
+    let t613 = t33 * t595;
+    let t614 = t37 * t596;
+    let t615 = t29 * t595;
+    let t616 = t33 * t597;
+    let t617 = t37 * t598;
+    let t618 = t29 * t596;
+    let t619 = t33 * t598;
+    let t620 = t37 * t599;
+    let t621 = t152 * t592;
+    let t622 = t151 * t593;
+    let t623 = t150 * t593;
+    let t624 = t152 * t591;
+    let t625 = t151 * t591;
+    let t626 = t150 * t592;
+    let t627 = t29 * t593;
+    let t628 = t37 * t591;
+    let t629 = t33 * t602;
+    let t630 = t37 * t601;
+    let t631 = t37 * t600;
+    let t632 = t29 * t602;
+    let t633 = t29 * t601;
+    let t634 = t33 * t600;
+    let t635 = t151 * t605;
+    let t636 = t152 * t604;
+    let t637 = t152 * t603;
+    let t638 = t150 * t605;
+    let t639 = t150 * t604;
+    let t640 = t151 * t603;
+    let t641 = t37 * t603;
+    let t642 = t29 * t605;
+    let t97_f = fma(t163, t582, fma(t161, t590, fma(t160, t589, t159 * t587)));
+    let t98_f = fma(0.5, t619, fma(0.5, t618, fma(-t162, t583, t97_f)));
+    let t99_f = fma(-0.5, t626, fma(0.5, t625, fma(0.5, t620, t98_f)));
+    let t100_f = fma(0.5, t639, fma(-0.5, t634, fma(0.5, t633, t99_f)));
+    let t643 = fma(-0.5, t640, t100_f);
+    let t101_f = fma(0.5, t621, fma(0.5, t614, fma(0.5, t613, 0.5 * t612)));
+    let t102_f = fma(0.5, t630, fma(-0.5, t629, fma(-0.5, t622, t101_f)));
+    let t644 = fma(0.5, t636, fma(-0.5, t635, t102_f));
+    let t103_f = fma(0.5, t623, fma(0.5, t617, fma(0.5, t616, 0.5 * t615)));
+    let t104_f = fma(0.5, t632, fma(-0.5, t631, fma(-0.5, t624, t103_f)));
+    let t645 = fma(0.5, t638, fma(-0.5, t637, t104_f));
+    let t105_f = fma(0.5, t625, fma(0.5, t620, fma(0.5, t619, 0.5 * t618)));
+    let t106_f = fma(0.5, t634, fma(-0.5, t633, fma(-0.5, t626, t105_f)));
+    let t646 = fma(0.5, t640, fma(-0.5, t639, t106_f));
+    let t647 = fma(0.5, t642, fma(-0.5, t641, fma(-0.5, t627, 0.5 * t628)));
+    let t648 = t130 + t582;
+    let t649 = t131 + t583;
+    let t650 = t132 + t584;
+    let t651 = t135 + t586;
+    let t652 = t136 + t587;
+    let t653 = t137 + t588;
+    let t654 = t138 + t589;
+    let t655 = t139 + t590;
+    let t656 = t146 + t591;
+    let t657 = t148 + t593;
+    let t107_f = fma(-t109, t128, fma(dq2, t129, fma(-dq2, t124, t108 * t125)));
+    let t658 = fma(-t116, t148, fma(-t118, t146, t107_f)) + t596;
+    let t108_f = fma(-t108, t129, fma(t109, t126, fma(-dq2, t125, t108 * t127)));
+    let t659 = fma(-t117, t148, fma(-t118, t147, t108_f)) + t598;
+    let t660 = fma(-2.0 * t118, t148, fma(2.0, t149, fma(-2.0, t143, 2.0 * t145)))
+        + t599;
+    let t661 = fma(-t110, t132, fma(t109, t136, fma(dq2, t135, t108 * t134))) + t600;
+    let t662 = fma(t109, t138, fma(dq2, t137, t108 * t135)) + t601;
+    let t663 = fma(-t109, t131, dq2 * t132) + t603;
+    let t664 = fma(-dq2, t130, t108 * t131) + t605;
+    let t665 = fma(-t107, t650, fma(t25, t652, t19 * (t134 + t585)));
+    let t666 = fma(t25, t654, t19 * t651);
+    let t667 = fma(t107, t648, fma(t25, t655, t19 * t652));
+    let t109_f = fma(-t109, t127, fma(dq2, t128, fma(-t108, t126, t109 * t124)));
+    let t668 = t19 * (fma(-t116, t147, fma(-t117, t146, t109_f)) + t595);
+    let t669 = t25 * t659;
+    let t670 = t19 * t658;
+    let t671 = t25 * t660;
+    let t672 = t107 * t656;
+    let t673 = t25 * t661;
+    let t674 = t19
+        * (fma(t110, t130, fma(t109, t139, fma(dq2, t138, t108 * t136))) + t602);
+    let t675 = t19 * t662;
+    let t676 = t107 * t663;
+    let t110_f = fma(-0.5, t675, fma(0.5, t672, fma(0.5, t671, 0.5 * t670)));
+    let t677 = fma(0.5, t676, t110_f);
+    let t678 = fma(-p.c2z, t105, fma(-t93, t104, fma(-dq2, t95, dq1 * t96))) + t659;
+    let t679 = fma(dq1, t101, dq2 * t100) + t661;
+    let t680 = fma(
+        -p.c1z,
+        p.m1 * p.c1z,
+        fma(p.m1, fma(p.c1z, p.c1z, fma(p.c1x, p.c1x, p.c1y * p.c1y)), p.i1zz),
+    )
+        + (fma(
+            -t93,
+            p.m2 * t93,
+            fma(t16, fma(p.i2yy, t16, t94), t15 * fma(p.i2xy, t16, p.i2xx * t15)) + t99,
+        ) + t655);
+    let t681 = p.g * p.m5 * p.c5x;
+    let t682 = fma(p.g * t9, t77, p.g * t8 * t79) - t681;
+    let t683 = fma(p.g, fma(p.o5x, t81, -t86), fma(p.g * t7, t74, t6 * t682));
+    let t684 = p.g * t9 * t87;
+    let t685 = p.g * t8 * t77;
+    let t686 = fma(p.g, fma(p.o5y, t88, t83 + t84), t684 + t685);
+    let t687 = p.g * t8 * t87;
+    let t688 = p.g * t9 * t82;
+    let t689 = t681 + t687 + t688;
+    let t690 = t7 * t689;
+    let t691 = p.g * t6 * t74;
+    let t692 = fma(p.g, fma(-p.m4, p.c4z, p.m3 * p.c3y), t690 + t691);
+    let t693 = p.g * t9 * t79;
+    let t694 = p.g * t8 * t82;
+    let t695 = fma(p.g, fma(p.o5y, t81, -t83) - t84, t693 + t694);
+    let t696 = t6 * t689;
+    let t697 = p.g * t7 * t85;
+    let t698 = fma(p.g, fma(p.o5x, t88, t86), t696 + t697);
+    let t699 = t4 * t698;
+    let t700 = t5 * t695;
+    let t701 = t687 + t688;
+    let t702 = t693 + t694;
+    let t703 = 1.0 / t680;
+    let t704 = (fma(-t93, t98, fma(p.i2yz, t16, p.i2xz * t15)) + t654) * t703;
+    let t705 = t667 * t703;
+    let t706 = t608 * t703;
+    let t707 = t528 * t703;
+    let t708 = t446 * t703;
+    let t709 = t364 * t703;
+    let t710 = fma(-t680 * t704, t704, fma(-p.c2z, t98, p.i2zz + t99) + t653);
+    let t711 = 1.0 / t710;
+    let t712 = t711 * fma(-t680 * t704, t705, t666);
+    let t713 = t711 * fma(-t680 * t704, t706, t607);
+    let t714 = t711 * fma(-t680 * t704, t707, t527);
+    let t715 = t711 * fma(-t680 * t704, t708, t445);
+    let t716 = t711 * fma(-t680 * t704, t709, t363);
+    let t111_f = fma(
+        -t680 * t705,
+        t705,
         fma(
-            t75,
-            fma(p.i7yz, t76, fma(p.i7yy, t75, p.i7xy * t74)),
-            t74 * fma(p.i7xz, t76, fma(p.i7xy, t75, p.i7xx * t74)),
+            t107,
+            fma(t25, t648, fma(-t19, t650, t107 * (p.m3 + t581))),
+            fma(t25, t667, t19 * t665),
         ),
     );
-    let t379 = p.m7 * t364;
-    let t380 = p.m7 * t365;
-    let t381 = p.m7 * t366;
-    let t382 = p.m7 * fma(t366, t366, fma(t365, t365, t364 * t364));
-    let t383 = fma(-t364, t379, t373) + t382;
-    let t384 = fma(-t365, t379, t374);
-    let t385 = fma(-t366, t379, t375);
-    let t386 = fma(-t365, t380, t376 + t382);
-    let t387 = fma(-t366, t380, t377);
-    let t388 = fma(-t366, t381, t378 + t382);
-    let t389 = fma(-t354, t365, fma(t353, t366, t355));
-    let t390 = fma(-t352, t366, fma(t354, t364, t356));
-    let t391 = fma(-t353, t364, fma(t352, t365, t357));
-    let t392 = t353 * t375;
-    let t393 = t354 * t374;
-    let t394 = t352 * t377;
-    let t395 = p.m7 * t389;
-    let t396 = p.m7 * t390;
-    let t397 = p.m7 * t391;
-    let t398 = p.m7 * fma(t366, t391, fma(t365, t390, t364 * t389));
-    let t399 = fma(-2.0 * t364, t395, fma(2.0, t398, fma(-2.0, t393, 2.0 * t392)));
-    let t0_f = fma(-t354, t376, fma(t353, t377, fma(-t352, t375, t354 * t373)));
-    let t400 = fma(-t364, t396, fma(-t365, t395, t0_f));
-    let t1_f = fma(-t354, t377, fma(t353, t378, fma(-t353, t373, t352 * t374)));
-    let t401 = fma(-t364, t397, fma(-t366, t395, t1_f));
-    let t402 = fma(-2.0 * t365, t396, fma(2.0, t398, fma(-2.0, t394, 2.0 * t393)));
-    let t2_f = fma(-t352, t378, fma(t354, t375, fma(-t353, t374, t352 * t376)));
-    let t403 = fma(-t365, t397, fma(-t366, t396, t2_f));
-    let t404 = fma(-2.0 * t366, t397, fma(2.0, t398, fma(-2.0, t392, 2.0 * t394)));
-    let t3_f = fma(t357, t380, fma(t354, t385, fma(t353, t384, t352 * t383)));
-    let t405 = fma(-t356, t381, t3_f);
-    let t4_f = fma(t355, t381, fma(t354, t387, fma(t353, t386, t352 * t384)));
-    let t406 = fma(-t357, t379, t4_f);
-    let t5_f = fma(t356, t379, fma(t354, t388, fma(t353, t387, t352 * t385)));
-    let t407 = fma(-t355, t380, t5_f);
-    let t408 = fma(t353, t381, fma(-t354, t380, p.m7 * t355));
-    let t409 = fma(t354, t379, fma(-t352, t381, p.m7 * t356));
-    let t410 = fma(t352, t380, fma(-t353, t379, p.m7 * t357));
-    let t6_f = fma(t351, t380, fma(t76, t385, fma(t72, t384, t68 * t383)));
-    let t411 = fma(-t350, t381, t6_f);
-    let t7_f = fma(t349, t381, fma(t76, t387, fma(t72, t386, t68 * t384)));
-    let t412 = fma(-t351, t379, t7_f);
-    let t8_f = fma(t350, t379, fma(t76, t388, fma(t72, t387, t68 * t385)));
-    let t413 = fma(-t349, t380, t8_f);
-    let t414 = fma(t72, t381, fma(-t76, t380, p.m7 * t349));
-    let t415 = fma(t76, t379, fma(-t68, t381, p.m7 * t350));
-    let t416 = fma(t68, t380, fma(-t72, t379, p.m7 * t351));
-    let t417 = t68 * t399;
-    let t418 = t72 * t400;
-    let t419 = t76 * t401;
-    let t420 = t68 * t400;
-    let t421 = t72 * t402;
-    let t422 = t76 * t403;
-    let t423 = t68 * t401;
-    let t424 = t72 * t403;
-    let t425 = t76 * t404;
-    let t426 = t351 * t396;
-    let t427 = t350 * t397;
-    let t428 = t349 * t397;
-    let t429 = t351 * t395;
-    let t430 = t350 * t395;
-    let t431 = t349 * t396;
-    let t432 = t76 * t396;
-    let t433 = t72 * t397;
-    let t434 = t68 * t397;
-    let t435 = t76 * t395;
-    let t436 = t72 * t395;
-    let t437 = t68 * t396;
-    let t438 = t72 * t407;
-    let t439 = t76 * t406;
-    let t440 = t76 * t405;
-    let t441 = t68 * t407;
-    let t442 = t68 * t406;
-    let t443 = t72 * t405;
-    let t444 = t350 * t410;
-    let t445 = t351 * t409;
-    let t446 = t351 * t408;
-    let t447 = t349 * t410;
-    let t448 = t349 * t409;
-    let t449 = t350 * t408;
-    let t450 = t72 * t410;
-    let t451 = t76 * t409;
-    let t452 = t76 * t408;
-    let t453 = t68 * t410;
-    let t454 = t68 * t409;
-    let t455 = t72 * t408;
-    let t9_f = fma(t363, t380, fma(t360, t385, fma(t359, t384, t358 * t383)));
-    let t10_f = fma(0.5, t418, fma(0.5, t417, fma(-t362, t381, t9_f)));
-    let t11_f = fma(-0.5, t427, fma(0.5, t426, fma(0.5, t419, t10_f)));
-    let t12_f = fma(0.5, t444, fma(-0.5, t439, fma(0.5, t438, t11_f)));
-    let t456 = fma(-0.5, t445, t12_f);
-    let t13_f = fma(t361, t381, fma(t360, t387, fma(t359, t386, t358 * t384)));
-    let t14_f = fma(0.5, t421, fma(0.5, t420, fma(-t363, t379, t13_f)));
-    let t15_f = fma(-0.5, t429, fma(0.5, t428, fma(0.5, t422, t14_f)));
-    let t16_f = fma(0.5, t446, fma(-0.5, t441, fma(0.5, t440, t15_f)));
-    let t457 = fma(-0.5, t447, t16_f);
-    let t17_f = fma(t362, t379, fma(t360, t388, fma(t359, t387, t358 * t385)));
-    let t18_f = fma(0.5, t424, fma(0.5, t423, fma(-t361, t380, t17_f)));
-    let t19_f = fma(-0.5, t431, fma(0.5, t430, fma(0.5, t425, t18_f)));
-    let t20_f = fma(0.5, t448, fma(-0.5, t443, fma(0.5, t442, t19_f)));
-    let t458 = fma(-0.5, t449, t20_f);
-    let t21_f = fma(-0.5, t432, fma(t359, t381, fma(-t360, t380, p.m7 * t361)));
-    let t459 = fma(-0.5, t451, fma(0.5, t450, fma(0.5, t433, t21_f)));
-    let t22_f = fma(-0.5, t434, fma(t360, t379, fma(-t358, t381, p.m7 * t362)));
-    let t460 = fma(-0.5, t453, fma(0.5, t452, fma(0.5, t435, t22_f)));
-    let t23_f = fma(-0.5, t436, fma(t358, t380, fma(-t359, t379, p.m7 * t363)));
-    let t461 = fma(-0.5, t455, fma(0.5, t454, fma(0.5, t437, t23_f)));
-    let t24_f = fma(0.5, t426, fma(0.5, t419, fma(0.5, t418, 0.5 * t417)));
-    let t25_f = fma(0.5, t439, fma(-0.5, t438, fma(-0.5, t427, t24_f)));
-    let t462 = fma(0.5, t445, fma(-0.5, t444, t25_f));
-    let t26_f = fma(0.5, t428, fma(0.5, t422, fma(0.5, t421, 0.5 * t420)));
-    let t27_f = fma(0.5, t441, fma(-0.5, t440, fma(-0.5, t429, t26_f)));
-    let t463 = fma(0.5, t447, fma(-0.5, t446, t27_f));
-    let t28_f = fma(0.5, t430, fma(0.5, t425, fma(0.5, t424, 0.5 * t423)));
-    let t29_f = fma(0.5, t443, fma(-0.5, t442, fma(-0.5, t431, t28_f)));
-    let t464 = fma(0.5, t449, fma(-0.5, t448, t29_f));
-    let t465 = fma(0.5, t451, fma(-0.5, t450, fma(-0.5, t432, 0.5 * t433)));
-    let t466 = fma(0.5, t453, fma(-0.5, t452, fma(-0.5, t434, 0.5 * t435)));
-    let t467 = fma(0.5, t455, fma(-0.5, t454, fma(-0.5, t436, 0.5 * t437)));
-    let t468 = p.m6 + p.m7;
-    let t469 = t329 + t379;
-    let t470 = t330 + t380;
-    let t471 = t331 + t381;
-    let t472 = t333 + t383;
-    let t473 = t334 + t384;
-    let t474 = t335 + t385;
-    let t475 = t336 + t386;
-    let t476 = t337 + t387;
-    let t477 = t338 + t388;
-    let t478 = t345 + t395;
-    let t479 = t346 + t396;
-    let t480 = t347 + t397;
-    let t481 = fma(-2.0 * t314, t345, fma(2.0, t348, fma(-2.0, t343, 2.0 * t342)))
-        + t399;
-    let t30_f = fma(-t304, t326, fma(t303, t327, fma(-t302, t325, t304 * t323)));
-    let t482 = fma(-t314, t346, fma(-t315, t345, t30_f)) + t400;
-    let t31_f = fma(-t304, t327, fma(t303, t328, fma(-t303, t323, t302 * t324)));
-    let t483 = fma(-t314, t347, fma(-t316, t345, t31_f)) + t401;
-    let t484 = fma(-2.0 * t315, t346, fma(2.0, t348, fma(-2.0, t344, 2.0 * t343)))
-        + t402;
-    let t32_f = fma(-t302, t328, fma(t304, t325, fma(-t303, t324, t302 * t326)));
-    let t485 = fma(-t315, t347, fma(-t316, t346, t32_f)) + t403;
-    let t486 = fma(-2.0 * t316, t347, fma(2.0, t348, fma(-2.0, t342, 2.0 * t344)))
-        + t404;
-    let t33_f = fma(t307, t330, fma(t304, t335, fma(t303, t334, t302 * t333)));
-    let t487 = fma(-t306, t331, t33_f) + t405;
-    let t34_f = fma(t305, t331, fma(t304, t337, fma(t303, t336, t302 * t334)));
-    let t488 = fma(-t307, t329, t34_f) + t406;
-    let t35_f = fma(t306, t329, fma(t304, t338, fma(t303, t337, t302 * t335)));
-    let t489 = fma(-t305, t330, t35_f) + t407;
-    let t490 = fma(t303, t331, fma(-t304, t330, p.m6 * t305)) + t408;
-    let t491 = fma(t304, t329, fma(-t302, t331, p.m6 * t306)) + t409;
-    let t492 = fma(t302, t330, fma(-t303, t329, p.m6 * t307)) + t410;
-    let t36_f = fma(t301, t470, fma(t65, t474, fma(t62, t473, t59 * t472)));
-    let t493 = fma(-t300, t471, t36_f);
-    let t37_f = fma(t299, t471, fma(t65, t476, fma(t62, t475, t59 * t473)));
-    let t494 = fma(-t301, t469, t37_f);
-    let t38_f = fma(t300, t469, fma(t65, t477, fma(t62, t476, t59 * t474)));
-    let t495 = fma(-t299, t470, t38_f);
-    let t496 = fma(t62, t471, fma(-t65, t470, t299 * t468));
-    let t497 = fma(t65, t469, fma(-t59, t471, t300 * t468));
-    let t498 = fma(t59, t470, fma(-t62, t469, t301 * t468));
-    let t499 = t59 * t481;
-    let t500 = t62 * t482;
-    let t501 = t65 * t483;
-    let t502 = t59 * t482;
-    let t503 = t62 * t484;
-    let t504 = t65 * t485;
-    let t505 = t59 * t483;
-    let t506 = t62 * t485;
-    let t507 = t65 * t486;
-    let t508 = t301 * t479;
-    let t509 = t300 * t480;
-    let t510 = t299 * t480;
-    let t511 = t301 * t478;
-    let t512 = t300 * t478;
-    let t513 = t299 * t479;
-    let t514 = t65 * t479;
-    let t515 = t62 * t480;
-    let t516 = t59 * t480;
-    let t517 = t65 * t478;
-    let t518 = t62 * t478;
-    let t519 = t59 * t479;
-    let t520 = t62 * t489;
-    let t521 = t65 * t488;
-    let t522 = t65 * t487;
-    let t523 = t59 * t489;
-    let t524 = t59 * t488;
-    let t525 = t62 * t487;
-    let t526 = t300 * t492;
-    let t527 = t301 * t491;
-    let t528 = t301 * t490;
-    let t529 = t299 * t492;
-    let t530 = t299 * t491;
-    let t531 = t300 * t490;
-    let t532 = t62 * t492;
-    let t533 = t65 * t491;
-    let t534 = t65 * t490;
-    let t535 = t59 * t492;
-    let t536 = t59 * t491;
-    let t537 = t62 * t490;
-    let t39_f = fma(t313, t470, fma(t310, t474, fma(t309, t473, t308 * t472)));
-    let t40_f = fma(0.5, t500, fma(0.5, t499, fma(-t312, t471, t39_f)));
-    let t41_f = fma(-0.5, t509, fma(0.5, t508, fma(0.5, t501, t40_f)));
-    let t42_f = fma(0.5, t526, fma(-0.5, t521, fma(0.5, t520, t41_f)));
-    let t538 = fma(-0.5, t527, t42_f);
-    let t43_f = fma(t311, t471, fma(t310, t476, fma(t309, t475, t308 * t473)));
-    let t44_f = fma(0.5, t503, fma(0.5, t502, fma(-t313, t469, t43_f)));
-    let t45_f = fma(-0.5, t511, fma(0.5, t510, fma(0.5, t504, t44_f)));
-    let t46_f = fma(0.5, t528, fma(-0.5, t523, fma(0.5, t522, t45_f)));
-    let t539 = fma(-0.5, t529, t46_f);
-    let t47_f = fma(t312, t469, fma(t310, t477, fma(t309, t476, t308 * t474)));
-    let t48_f = fma(0.5, t506, fma(0.5, t505, fma(-t311, t470, t47_f)));
-    let t49_f = fma(-0.5, t513, fma(0.5, t512, fma(0.5, t507, t48_f)));
-    let t50_f = fma(0.5, t530, fma(-0.5, t525, fma(0.5, t524, t49_f)));
-    let t540 = fma(-0.5, t531, t50_f);
-    let t51_f = fma(-0.5, t514, fma(t309, t471, fma(-t310, t470, t311 * t468)));
-    let t541 = fma(-0.5, t533, fma(0.5, t532, fma(0.5, t515, t51_f)));
-    let t52_f = fma(-0.5, t516, fma(t310, t469, fma(-t308, t471, t312 * t468)));
-    let t542 = fma(-0.5, t535, fma(0.5, t534, fma(0.5, t517, t52_f)));
-    let t53_f = fma(-0.5, t518, fma(t308, t470, fma(-t309, t469, t313 * t468)));
-    let t543 = fma(-0.5, t537, fma(0.5, t536, fma(0.5, t519, t53_f)));
-    let t54_f = fma(0.5, t508, fma(0.5, t501, fma(0.5, t500, 0.5 * t499)));
-    let t55_f = fma(0.5, t521, fma(-0.5, t520, fma(-0.5, t509, t54_f)));
-    let t544 = fma(0.5, t527, fma(-0.5, t526, t55_f));
-    let t56_f = fma(0.5, t510, fma(0.5, t504, fma(0.5, t503, 0.5 * t502)));
-    let t57_f = fma(0.5, t523, fma(-0.5, t522, fma(-0.5, t511, t56_f)));
-    let t545 = fma(0.5, t529, fma(-0.5, t528, t57_f));
-    let t58_f = fma(0.5, t512, fma(0.5, t507, fma(0.5, t506, 0.5 * t505)));
-    let t59_f = fma(0.5, t525, fma(-0.5, t524, fma(-0.5, t513, t58_f)));
-    let t546 = fma(0.5, t531, fma(-0.5, t530, t59_f));
-    let t547 = fma(0.5, t533, fma(-0.5, t532, fma(-0.5, t514, 0.5 * t515)));
-    let t548 = fma(0.5, t535, fma(-0.5, t534, fma(-0.5, t516, 0.5 * t517)));
-    let t549 = fma(0.5, t537, fma(-0.5, t536, fma(-0.5, t518, 0.5 * t519)));
-    let t550 = p.m5 + t468;
-    let t551 = t279 + t469;
-    let t552 = t280 + t470;
-    let t553 = t281 + t471;
-    let t554 = t283 + t472;
-    let t555 = t284 + t473;
-    let t556 = t285 + t474;
-    let t557 = t286 + t475;
-    let t558 = t287 + t476;
-    let t559 = t288 + t477;
-    let t560 = t295 + t478;
-    let t561 = t296 + t479;
-    let t562 = t297 + t480;
-    let t563 = fma(-2.0 * t264, t295, fma(2.0, t298, fma(-2.0, t293, 2.0 * t292)))
-        + t481;
-    let t60_f = fma(-t254, t276, fma(t253, t277, fma(-t252, t275, t254 * t273)));
-    let t564 = fma(-t264, t296, fma(-t265, t295, t60_f)) + t482;
-    let t61_f = fma(-t254, t277, fma(t253, t278, fma(-t253, t273, t252 * t274)));
-    let t565 = fma(-t264, t297, fma(-t266, t295, t61_f)) + t483;
-    let t566 = fma(-2.0 * t265, t296, fma(2.0, t298, fma(-2.0, t294, 2.0 * t293)))
-        + t484;
-    let t62_f = fma(-t252, t278, fma(t254, t275, fma(-t253, t274, t252 * t276)));
-    let t567 = fma(-t265, t297, fma(-t266, t296, t62_f)) + t485;
-    let t568 = fma(-2.0 * t266, t297, fma(2.0, t298, fma(-2.0, t292, 2.0 * t294)))
-        + t486;
-    let t63_f = fma(t257, t280, fma(t254, t285, fma(t253, t284, t252 * t283)));
-    let t569 = fma(-t256, t281, t63_f) + t487;
-    let t64_f = fma(t255, t281, fma(t254, t287, fma(t253, t286, t252 * t284)));
-    let t570 = fma(-t257, t279, t64_f) + t488;
-    let t65_f = fma(t256, t279, fma(t254, t288, fma(t253, t287, t252 * t285)));
-    let t571 = fma(-t255, t280, t65_f) + t489;
-    let t572 = fma(t253, t281, fma(-t254, t280, p.m5 * t255)) + t490;
-    let t573 = fma(t254, t279, fma(-t252, t281, p.m5 * t256)) + t491;
-    let t574 = fma(t252, t280, fma(-t253, t279, p.m5 * t257)) + t492;
-    let t66_f = fma(t251, t552, fma(t45, t556, fma(t41, t555, t37 * t554)));
-    let t575 = fma(-t250, t553, t66_f);
-    let t67_f = fma(t249, t553, fma(t45, t558, fma(t41, t557, t37 * t555)));
-    let t576 = fma(-t251, t551, t67_f);
-    let t68_f = fma(t250, t551, fma(t45, t559, fma(t41, t558, t37 * t556)));
-    let t577 = fma(-t249, t552, t68_f);
-    let t578 = fma(t41, t553, fma(-t45, t552, t249 * t550));
-    let t579 = fma(t45, t551, fma(-t37, t553, t250 * t550));
-    let t580 = fma(t37, t552, fma(-t41, t551, t251 * t550));
-    let t581 = t37 * t563;
-    let t582 = t41 * t564;
-    let t583 = t45 * t565;
-    let t584 = t37 * t564;
-    let t585 = t41 * t566;
-    let t586 = t45 * t567;
-    let t587 = t37 * t565;
-    let t588 = t41 * t567;
-    let t589 = t45 * t568;
-    let t590 = t251 * t561;
-    let t591 = t250 * t562;
-    let t592 = t249 * t562;
-    let t593 = t251 * t560;
-    let t594 = t250 * t560;
-    let t595 = t249 * t561;
-    let t596 = t45 * t561;
-    let t597 = t41 * t562;
-    let t598 = t37 * t562;
-    let t599 = t45 * t560;
-    let t600 = t41 * t560;
-    let t601 = t37 * t561;
-    let t602 = t41 * t571;
-    let t603 = t45 * t570;
-    let t604 = t45 * t569;
-    let t605 = t37 * t571;
-    let t606 = t37 * t570;
-    let t607 = t41 * t569;
-    let t608 = t250 * t574;
-    let t609 = t251 * t573;
-    let t610 = t251 * t572;
-    let t611 = t249 * t574;
-    let t612 = t249 * t573;
-    let t613 = t250 * t572;
-    let t614 = t41 * t574;
-    let t615 = t45 * t573;
-    let t616 = t45 * t572;
-    let t617 = t37 * t574;
-    let t618 = t37 * t573;
-    let t619 = t41 * t572;
-    let t69_f = fma(t263, t552, fma(t260, t556, fma(t259, t555, t258 * t554)));
-    let t70_f = fma(0.5, t582, fma(0.5, t581, fma(-t262, t553, t69_f)));
-    let t71_f = fma(-0.5, t591, fma(0.5, t590, fma(0.5, t583, t70_f)));
-    let t72_f = fma(0.5, t608, fma(-0.5, t603, fma(0.5, t602, t71_f)));
-    let t620 = fma(-0.5, t609, t72_f);
-    let t73_f = fma(t261, t553, fma(t260, t558, fma(t259, t557, t258 * t555)));
-    let t74_f = fma(0.5, t585, fma(0.5, t584, fma(-t263, t551, t73_f)));
-    let t75_f = fma(-0.5, t593, fma(0.5, t592, fma(0.5, t586, t74_f)));
-    let t76_f = fma(0.5, t610, fma(-0.5, t605, fma(0.5, t604, t75_f)));
-    let t621 = fma(-0.5, t611, t76_f);
-    let t77_f = fma(t262, t551, fma(t260, t559, fma(t259, t558, t258 * t556)));
-    let t78_f = fma(0.5, t588, fma(0.5, t587, fma(-t261, t552, t77_f)));
-    let t79_f = fma(-0.5, t595, fma(0.5, t594, fma(0.5, t589, t78_f)));
-    let t80_f = fma(0.5, t612, fma(-0.5, t607, fma(0.5, t606, t79_f)));
-    let t622 = fma(-0.5, t613, t80_f);
-    let t81_f = fma(-0.5, t596, fma(t259, t553, fma(-t260, t552, t261 * t550)));
-    let t623 = fma(-0.5, t615, fma(0.5, t614, fma(0.5, t597, t81_f)));
-    let t82_f = fma(-0.5, t598, fma(t260, t551, fma(-t258, t553, t262 * t550)));
-    let t624 = fma(-0.5, t617, fma(0.5, t616, fma(0.5, t599, t82_f)));
-    let t83_f = fma(-0.5, t600, fma(t258, t552, fma(-t259, t551, t263 * t550)));
-    let t625 = fma(-0.5, t619, fma(0.5, t618, fma(0.5, t601, t83_f)));
-    let t84_f = fma(0.5, t590, fma(0.5, t583, fma(0.5, t582, 0.5 * t581)));
-    let t85_f = fma(0.5, t603, fma(-0.5, t602, fma(-0.5, t591, t84_f)));
-    let t626 = fma(0.5, t609, fma(-0.5, t608, t85_f));
-    let t86_f = fma(0.5, t592, fma(0.5, t586, fma(0.5, t585, 0.5 * t584)));
-    let t87_f = fma(0.5, t605, fma(-0.5, t604, fma(-0.5, t593, t86_f)));
-    let t627 = fma(0.5, t611, fma(-0.5, t610, t87_f));
-    let t88_f = fma(0.5, t594, fma(0.5, t589, fma(0.5, t588, 0.5 * t587)));
-    let t89_f = fma(0.5, t607, fma(-0.5, t606, fma(-0.5, t595, t88_f)));
-    let t628 = fma(0.5, t613, fma(-0.5, t612, t89_f));
-    let t629 = fma(0.5, t615, fma(-0.5, t614, fma(-0.5, t596, 0.5 * t597)));
-    let t630 = fma(0.5, t617, fma(-0.5, t616, fma(-0.5, t598, 0.5 * t599)));
-    let t631 = fma(0.5, t619, fma(-0.5, t618, fma(-0.5, t600, 0.5 * t601)));
-    let t632 = p.m4 + t550;
-    let t633 = t229 + t551;
-    let t634 = t230 + t552;
-    let t635 = t231 + t553;
-    let t636 = t233 + t554;
-    let t637 = t234 + t555;
-    let t638 = t235 + t556;
-    let t639 = t236 + t557;
-    let t640 = t237 + t558;
-    let t641 = t238 + t559;
-    let t642 = t245 + t560;
-    let t643 = t246 + t561;
-    let t644 = t247 + t562;
-    let t645 = fma(-2.0 * t214, t245, fma(2.0, t248, fma(-2.0, t243, 2.0 * t242)))
-        + t563;
-    let t90_f = fma(-t204, t226, fma(t203, t227, fma(-t202, t225, t204 * t223)));
-    let t646 = fma(-t214, t246, fma(-t215, t245, t90_f)) + t564;
-    let t91_f = fma(-t204, t227, fma(t203, t228, fma(-t203, t223, t202 * t224)));
-    let t647 = fma(-t214, t247, fma(-t216, t245, t91_f)) + t565;
-    let t648 = fma(-2.0 * t215, t246, fma(2.0, t248, fma(-2.0, t244, 2.0 * t243)))
-        + t566;
-    let t92_f = fma(-t202, t228, fma(t204, t225, fma(-t203, t224, t202 * t226)));
-    let t649 = fma(-t215, t247, fma(-t216, t246, t92_f)) + t567;
-    let t650 = fma(-2.0 * t216, t247, fma(2.0, t248, fma(-2.0, t242, 2.0 * t244)))
-        + t568;
-    let t93_f = fma(t207, t230, fma(t204, t235, fma(t203, t234, t202 * t233)));
-    let t651 = fma(-t206, t231, t93_f) + t569;
-    let t94_f = fma(t205, t231, fma(t204, t237, fma(t203, t236, t202 * t234)));
-    let t652 = fma(-t207, t229, t94_f) + t570;
-    let t95_f = fma(t206, t229, fma(t204, t238, fma(t203, t237, t202 * t235)));
-    let t653 = fma(-t205, t230, t95_f) + t571;
-    let t654 = fma(t203, t231, fma(-t204, t230, p.m4 * t205)) + t572;
-    let t655 = fma(t204, t229, fma(-t202, t231, p.m4 * t206)) + t573;
-    let t656 = fma(t202, t230, fma(-t203, t229, p.m4 * t207)) + t574;
-    let t96_f = fma(t201, t634, fma(t46, t638, fma(t42, t637, t38 * t636)));
-    let t657 = fma(-t200, t635, t96_f);
-    let t97_f = fma(t199, t635, fma(t46, t640, fma(t42, t639, t38 * t637)));
-    let t658 = fma(-t201, t633, t97_f);
-    let t98_f = fma(t200, t633, fma(t46, t641, fma(t42, t640, t38 * t638)));
-    let t659 = fma(-t199, t634, t98_f);
-    let t660 = fma(t42, t635, fma(-t46, t634, t199 * t632));
-    let t661 = fma(t46, t633, fma(-t38, t635, t200 * t632));
-    let t662 = fma(t38, t634, fma(-t42, t633, t201 * t632));
-    let t663 = t38 * t645;
-    let t664 = t42 * t646;
-    let t665 = t46 * t647;
-    let t666 = t38 * t646;
-    let t667 = t42 * t648;
-    let t668 = t46 * t649;
-    let t669 = t38 * t647;
-    let t670 = t42 * t649;
-    let t671 = t46 * t650;
-    let t672 = t201 * t643;
-    let t673 = t200 * t644;
-    let t674 = t199 * t644;
-    let t675 = t201 * t642;
-    let t676 = t200 * t642;
-    let t677 = t199 * t643;
-    let t678 = t46 * t643;
-    let t679 = t42 * t644;
-    let t680 = t38 * t644;
-    let t681 = t46 * t642;
-    let t682 = t42 * t642;
-    let t683 = t38 * t643;
-    let t684 = t42 * t653;
-    let t685 = t46 * t652;
-    let t686 = t46 * t651;
-    let t687 = t38 * t653;
-    let t688 = t38 * t652;
-    let t689 = t42 * t651;
-    let t690 = t200 * t656;
-    let t691 = t201 * t655;
-    let t692 = t201 * t654;
-    let t693 = t199 * t656;
-    let t694 = t199 * t655;
-    let t695 = t200 * t654;
-    let t696 = t42 * t656;
-    let t697 = t46 * t655;
-    let t698 = t46 * t654;
-    let t699 = t38 * t656;
-    let t700 = t38 * t655;
-    let t701 = t42 * t654;
-    let t99_f = fma(t213, t634, fma(t210, t638, fma(t209, t637, t208 * t636)));
-    let t100_f = fma(0.5, t664, fma(0.5, t663, fma(-t212, t635, t99_f)));
-    let t101_f = fma(-0.5, t673, fma(0.5, t672, fma(0.5, t665, t100_f)));
-    let t102_f = fma(0.5, t690, fma(-0.5, t685, fma(0.5, t684, t101_f)));
-    let t702 = fma(-0.5, t691, t102_f);
-    let t103_f = fma(t211, t635, fma(t210, t640, fma(t209, t639, t208 * t637)));
-    let t104_f = fma(0.5, t667, fma(0.5, t666, fma(-t213, t633, t103_f)));
-    let t105_f = fma(-0.5, t675, fma(0.5, t674, fma(0.5, t668, t104_f)));
-    let t106_f = fma(0.5, t692, fma(-0.5, t687, fma(0.5, t686, t105_f)));
-    let t703 = fma(-0.5, t693, t106_f);
-    let t107_f = fma(t212, t633, fma(t210, t641, fma(t209, t640, t208 * t638)));
-    let t108_f = fma(0.5, t670, fma(0.5, t669, fma(-t211, t634, t107_f)));
-    let t109_f = fma(-0.5, t677, fma(0.5, t676, fma(0.5, t671, t108_f)));
-    let t110_f = fma(0.5, t694, fma(-0.5, t689, fma(0.5, t688, t109_f)));
-    let t704 = fma(-0.5, t695, t110_f);
-    let t111_f = fma(-0.5, t678, fma(t209, t635, fma(-t210, t634, t211 * t632)));
-    let t705 = fma(-0.5, t697, fma(0.5, t696, fma(0.5, t679, t111_f)));
-    let t112_f = fma(-0.5, t680, fma(t210, t633, fma(-t208, t635, t212 * t632)));
-    let t706 = fma(-0.5, t699, fma(0.5, t698, fma(0.5, t681, t112_f)));
-    let t113_f = fma(0.5, t672, fma(0.5, t665, fma(0.5, t664, 0.5 * t663)));
-    let t114_f = fma(0.5, t685, fma(-0.5, t684, fma(-0.5, t673, t113_f)));
-    let t707 = fma(0.5, t691, fma(-0.5, t690, t114_f));
-    let t115_f = fma(0.5, t674, fma(0.5, t668, fma(0.5, t667, 0.5 * t666)));
-    let t116_f = fma(0.5, t687, fma(-0.5, t686, fma(-0.5, t675, t115_f)));
-    let t708 = fma(0.5, t693, fma(-0.5, t692, t116_f));
-    let t117_f = fma(0.5, t676, fma(0.5, t671, fma(0.5, t670, 0.5 * t669)));
-    let t118_f = fma(0.5, t689, fma(-0.5, t688, fma(-0.5, t677, t117_f)));
-    let t709 = fma(0.5, t695, fma(-0.5, t694, t118_f));
-    let t710 = fma(0.5, t697, fma(-0.5, t696, fma(-0.5, t678, 0.5 * t679)));
-    let t711 = fma(0.5, t699, fma(-0.5, t698, fma(-0.5, t680, 0.5 * t681)));
-    let t712 = fma(0.5, t701, fma(-0.5, t700, fma(-0.5, t682, 0.5 * t683)));
-    let t713 = p.m3 + t632;
-    let t714 = t179 + t633;
-    let t715 = t180 + t634;
-    let t716 = t181 + t635;
-    let t717 = t183 + t636;
-    let t718 = t184 + t637;
-    let t719 = t185 + t638;
-    let t720 = t186 + t639;
-    let t721 = t187 + t640;
-    let t722 = t188 + t641;
-    let t723 = t195 + t642;
-    let t724 = t196 + t643;
-    let t725 = t197 + t644;
-    let t726 = fma(-2.0 * t164, t195, fma(2.0, t198, fma(-2.0, t193, 2.0 * t192)))
-        + t645;
-    let t119_f = fma(-t154, t176, fma(t153, t177, fma(-t152, t175, t154 * t173)));
-    let t727 = fma(-t164, t196, fma(-t165, t195, t119_f)) + t646;
-    let t120_f = fma(-t154, t177, fma(t153, t178, fma(-t153, t173, t152 * t174)));
-    let t728 = fma(-t164, t197, fma(-t166, t195, t120_f)) + t647;
-    let t729 = fma(-2.0 * t165, t196, fma(2.0, t198, fma(-2.0, t194, 2.0 * t193)))
-        + t648;
-    let t121_f = fma(-t152, t178, fma(t154, t175, fma(-t153, t174, t152 * t176)));
-    let t730 = fma(-t165, t197, fma(-t166, t196, t121_f)) + t649;
-    let t731 = fma(-2.0 * t166, t197, fma(2.0, t198, fma(-2.0, t192, 2.0 * t194)))
-        + t650;
-    let t122_f = fma(t157, t180, fma(t154, t185, fma(t153, t184, t152 * t183)));
-    let t732 = fma(-t156, t181, t122_f) + t651;
-    let t123_f = fma(t155, t181, fma(t154, t187, fma(t153, t186, t152 * t184)));
-    let t733 = fma(-t157, t179, t123_f) + t652;
-    let t124_f = fma(t156, t179, fma(t154, t188, fma(t153, t187, t152 * t185)));
-    let t734 = fma(-t155, t180, t124_f) + t653;
-    let t735 = fma(t153, t181, fma(-t154, t180, p.m3 * t155)) + t654;
-    let t736 = fma(t154, t179, fma(-t152, t181, p.m3 * t156)) + t655;
-    let t737 = fma(t152, t180, fma(-t153, t179, p.m3 * t157)) + t656;
-    let t125_f = fma(t151, t715, fma(t34, t719, fma(t30, t718, t26 * t717)));
-    let t738 = fma(-t150, t716, t125_f);
-    let t126_f = fma(t149, t716, fma(t34, t721, fma(t30, t720, t26 * t718)));
-    let t739 = fma(-t151, t714, t126_f);
-    let t127_f = fma(t150, t714, fma(t34, t722, fma(t30, t721, t26 * t719)));
-    let t740 = fma(-t149, t715, t127_f);
-    let t741 = fma(t30, t716, fma(-t34, t715, t149 * t713));
-    let t742 = fma(t34, t714, fma(-t26, t716, t150 * t713));
-    let t743 = fma(t26, t715, fma(-t30, t714, t151 * t713));
-    let t744 = t26 * t726;
-    let t745 = t30 * t727;
-    let t746 = t34 * t728;
-    let t747 = t26 * t727;
-    let t748 = t30 * t729;
-    let t749 = t34 * t730;
-    let t750 = t26 * t728;
-    let t751 = t30 * t730;
-    let t752 = t34 * t731;
-    let t753 = t151 * t724;
-    let t754 = t150 * t725;
-    let t755 = t149 * t725;
-    let t756 = t151 * t723;
-    let t757 = t150 * t723;
-    let t758 = t149 * t724;
-    let t759 = t34 * t724;
-    let t760 = t30 * t725;
-    let t761 = t26 * t725;
-    let t762 = t34 * t723;
-    let t763 = t30 * t734;
-    let t764 = t34 * t733;
-    let t765 = t34 * t732;
-    let t766 = t26 * t734;
-    let t767 = t26 * t733;
-    let t768 = t30 * t732;
-    let t769 = t150 * t737;
-    let t770 = t151 * t736;
-    let t771 = t151 * t735;
-    let t772 = t149 * t737;
-    let t773 = t149 * t736;
-    let t774 = t150 * t735;
-    let t775 = t30 * t737;
-    let t776 = t34 * t736;
-    let t777 = t34 * t735;
-    let t778 = t26 * t737;
-    let t128_f = fma(0.5, t753, fma(0.5, t746, fma(0.5, t745, 0.5 * t744)));
-    let t129_f = fma(0.5, t764, fma(-0.5, t763, fma(-0.5, t754, t128_f)));
-    let t779 = fma(0.5, t770, fma(-0.5, t769, t129_f));
-    let t130_f = fma(0.5, t755, fma(0.5, t749, fma(0.5, t748, 0.5 * t747)));
-    let t131_f = fma(0.5, t766, fma(-0.5, t765, fma(-0.5, t756, t130_f)));
-    let t780 = fma(0.5, t772, fma(-0.5, t771, t131_f));
-    let t132_f = fma(0.5, t757, fma(0.5, t752, fma(0.5, t751, 0.5 * t750)));
-    let t133_f = fma(0.5, t768, fma(-0.5, t767, fma(-0.5, t758, t132_f)));
-    let t781 = fma(0.5, t774, fma(-0.5, t773, t133_f));
-    let t782 = fma(0.5, t776, fma(-0.5, t775, fma(-0.5, t759, 0.5 * t760)));
-    let t783 = fma(0.5, t778, fma(-0.5, t777, fma(-0.5, t761, 0.5 * t762)));
-    let t784 = p.m2 + t713;
-    let t785 = t129 + t714;
-    let t786 = t130 + t715;
-    let t787 = t131 + t716;
-    let t788 = t134 + t718;
-    let t789 = t135 + t719;
-    let t790 = t137 + t721;
-    let t791 = t138 + t722;
-    let t792 = t147 + t725;
-    let t134_f = fma(-dq1, t126, fma(t106, t127, fma(-t105, t125, dq1 * t123)));
-    let t793 = fma(-t115, t146, fma(-t116, t145, t134_f)) + t727;
-    let t135_f = fma(t108, t129, fma(dq1, t138, fma(t106, t137, t105 * t135)));
-    let t794 = fma(-t107, t130, t135_f) + t734;
-    let t795 = fma(-t106, t129, t105 * t130) + t737;
-    let t796 = fma(-t104, t787, fma(t15, t788, t16 * (t133 + t717)));
-    let t797 = fma(t103, t787, fma(t15, t136 + t720, t16 * t788));
-    let t798 = fma(-t103, t786, fma(t104, t785, fma(t15, t790, t16 * t789)));
-    let t799 = fma(t15, t787, t103 * t784);
-    let t800 = fma(-t16, t787, t104 * t784);
-    let t136_f = fma(-dq1, t127, fma(t106, t128, fma(-t106, t123, t105 * t124)));
-    let t801 = t16 * (fma(-t115, t147, fma(-t117, t145, t136_f)) + t728);
-    let t137_f = fma(-t105, t128, fma(dq1, t125, fma(-t106, t124, t105 * t126)));
-    let t802 = t15 * (fma(-t116, t147, fma(-t117, t146, t137_f)) + t730);
-    let t803 = t104 * (t145 + t723);
-    let t804 = t103 * (t146 + t724);
-    let t805 = t16
-        * (fma(t107, t131, fma(dq1, t137, fma(t106, t136, t105 * t134))) + t733);
-    let t806 = t15
-        * (fma(-t108, t131, fma(dq1, t135, fma(t106, t134, t105 * t133))) + t732);
-    let t807 = t103 * (fma(dq1, t129, fma(-t105, t131, p.m2 * t108)) + t736);
-    let t808 = t104 * (fma(t106, t131, fma(-dq1, t130, p.m2 * t107)) + t735);
-    let t809 = fma(
-        -t102,
-        p.m1 * t102,
-        fma(p.m1, fma(t102, t102, fma(t101, t101, t100 * t100)), p.i1zz),
-    ) + t791;
-    let t810 = p.g * p.m5 * p.c5x;
-    let t811 = fma(p.g * t10, t86, p.g * t9 * t88) - t810;
-    let t812 = fma(p.g, fma(p.o5x, t90, -t95), fma(p.g * t8, t83, t7 * t811));
-    let t813 = p.g * t10 * t96;
-    let t814 = p.g * t9 * t86;
-    let t815 = fma(p.g, fma(p.o5y, t97, t92 + t93), t813 + t814);
-    let t816 = p.g * t9 * t96;
-    let t817 = p.g * t10 * t91;
-    let t818 = t810 + t816 + t817;
-    let t819 = t8 * t818;
-    let t820 = p.g * t7 * t83;
-    let t821 = fma(p.g, fma(-p.m4, p.c4z, p.m3 * p.c3y), t819 + t820);
-    let t822 = p.g * t10 * t88;
-    let t823 = p.g * t9 * t91;
-    let t824 = fma(p.g, fma(p.o5y, t90, -t92) - t93, t822 + t823);
-    let t825 = t7 * t818;
-    let t826 = p.g * t8 * t94;
-    let t827 = fma(p.g, fma(p.o5x, t97, t95), t825 + t826);
-    let t828 = t5 * t827;
-    let t829 = t6 * t824;
-    let t830 = t816 + t817;
-    let t831 = t822 + t823;
-    let t832 = 1.0 / t809;
-    let t833 = t798 * t832;
-    let t834 = t740 * t832;
-    let t835 = t659 * t832;
-    let t836 = t577 * t832;
-    let t837 = t495 * t832;
-    let t838 = t413 * t832;
-    let t138_f = fma(t104, t800, fma(t103, t799, fma(t15, t797, t16 * t796)));
-    let t839 = fma(-t809 * t833, t833, t138_f);
-    let t840 = 1.0 / t839;
-    let t139_f = fma(t104, t742, fma(t103, t741, fma(t15, t739, t16 * t738)));
-    let t841 = t840 * fma(-t809 * t833, t834, t139_f);
-    let t140_f = fma(t104, t661, fma(t103, t660, fma(t15, t658, t16 * t657)));
-    let t842 = t840 * fma(-t809 * t833, t835, t140_f);
-    let t141_f = fma(t104, t579, fma(t103, t578, fma(t15, t576, t16 * t575)));
-    let t843 = t840 * fma(-t809 * t833, t836, t141_f);
-    let t142_f = fma(t104, t497, fma(t103, t496, fma(t15, t494, t16 * t493)));
-    let t844 = t840 * fma(-t809 * t833, t837, t142_f);
-    let t143_f = fma(t104, t415, fma(t103, t414, fma(t15, t412, t16 * t411)));
-    let t845 = t840 * fma(-t809 * t833, t838, t143_f);
-    let t144_f = fma(t149, t741, fma(t34, t740, fma(t30, t739, t26 * t738)));
-    let t145_f = fma(-t809 * t834, t834, fma(t151, t743, fma(t150, t742, t144_f)));
-    let t846 = fma(-t839 * t841, t841, t145_f);
-    let t847 = 1.0 / t846;
-    let t146_f = fma(t149, t660, fma(t34, t659, fma(t30, t658, t26 * t657)));
-    let t147_f = fma(-t809 * t834, t835, fma(t151, t662, fma(t150, t661, t146_f)));
-    let t848 = t847 * fma(-t839 * t841, t842, t147_f);
-    let t148_f = fma(t149, t578, fma(t34, t577, fma(t30, t576, t26 * t575)));
-    let t149_f = fma(-t809 * t834, t836, fma(t151, t580, fma(t150, t579, t148_f)));
-    let t849 = t847 * fma(-t839 * t841, t843, t149_f);
-    let t150_f = fma(t149, t496, fma(t34, t495, fma(t30, t494, t26 * t493)));
-    let t151_f = fma(-t809 * t834, t837, fma(t151, t498, fma(t150, t497, t150_f)));
-    let t850 = t847 * fma(-t839 * t841, t844, t151_f);
-    let t152_f = fma(t149, t414, fma(t34, t413, fma(t30, t412, t26 * t411)));
-    let t153_f = fma(-t809 * t834, t838, fma(t151, t416, fma(t150, t415, t152_f)));
-    let t851 = t847 * fma(-t839 * t841, t845, t153_f);
-    let t154_f = fma(t199, t660, fma(t46, t659, fma(t42, t658, t38 * t657)));
-    let t155_f = fma(-t809 * t835, t835, fma(t201, t662, fma(t200, t661, t154_f)));
-    let t852 = fma(-t846 * t848, t848, fma(-t839 * t842, t842, t155_f));
-    let t853 = 1.0 / t852;
-    let t156_f = fma(t199, t578, fma(t46, t577, fma(t42, t576, t38 * t575)));
-    let t157_f = fma(-t809 * t835, t836, fma(t201, t580, fma(t200, t579, t156_f)));
-    let t854 = t853 * fma(-t846 * t848, t849, fma(-t839 * t842, t843, t157_f));
-    let t158_f = fma(t199, t496, fma(t46, t495, fma(t42, t494, t38 * t493)));
-    let t159_f = fma(-t809 * t835, t837, fma(t201, t498, fma(t200, t497, t158_f)));
-    let t855 = t853 * fma(-t846 * t848, t850, fma(-t839 * t842, t844, t159_f));
-    let t160_f = fma(t199, t414, fma(t46, t413, fma(t42, t412, t38 * t411)));
-    let t161_f = fma(-t809 * t835, t838, fma(t201, t416, fma(t200, t415, t160_f)));
-    let t856 = t853 * fma(-t846 * t848, t851, fma(-t839 * t842, t845, t161_f));
-    let t162_f = fma(t249, t578, fma(t45, t577, fma(t41, t576, t37 * t575)));
-    let t163_f = fma(-t809 * t836, t836, fma(t251, t580, fma(t250, t579, t162_f)));
-    let t857 = fma(
-        -t852 * t854,
-        t854,
-        fma(-t846 * t849, t849, fma(-t839 * t843, t843, t163_f)),
+    let t717 = fma(-t710 * t712, t712, t111_f);
+    let t718 = 1.0 / t717;
+    let t112_f = fma(-t680 * t705, t706, fma(t107, t610, fma(t25, t608, t19 * t606)));
+    let t719 = t718 * fma(-t710 * t712, t713, t112_f);
+    let t113_f = fma(-t680 * t705, t707, fma(t107, t530, fma(t25, t528, t19 * t526)));
+    let t720 = t718 * fma(-t710 * t712, t714, t113_f);
+    let t114_f = fma(-t680 * t705, t708, fma(t107, t448, fma(t25, t446, t19 * t444)));
+    let t721 = t718 * fma(-t710 * t712, t715, t114_f);
+    let t115_f = fma(-t680 * t705, t709, fma(t107, t366, fma(t25, t364, t19 * t362)));
+    let t722 = t718 * fma(-t710 * t712, t716, t115_f);
+    let t116_f = fma(t150, t609, fma(t37, t608, fma(t33, t607, t29 * t606)));
+    let t117_f = fma(-t680 * t706, t706, fma(t152, t611, fma(t151, t610, t116_f)));
+    let t723 = fma(-t717 * t719, t719, fma(-t710 * t713, t713, t117_f));
+    let t724 = 1.0 / t723;
+    let t118_f = fma(t150, t529, fma(t37, t528, fma(t33, t527, t29 * t526)));
+    let t119_f = fma(-t680 * t706, t707, fma(t152, t531, fma(t151, t530, t118_f)));
+    let t725 = t724 * fma(-t717 * t719, t720, fma(-t710 * t713, t714, t119_f));
+    let t120_f = fma(t150, t447, fma(t37, t446, fma(t33, t445, t29 * t444)));
+    let t121_f = fma(-t680 * t706, t708, fma(t152, t449, fma(t151, t448, t120_f)));
+    let t726 = t724 * fma(-t717 * t719, t721, fma(-t710 * t713, t715, t121_f));
+    let t122_f = fma(t150, t365, fma(t37, t364, fma(t33, t363, t29 * t362)));
+    let t123_f = fma(-t680 * t706, t709, fma(t152, t367, fma(t151, t366, t122_f)));
+    let t727 = t724 * fma(-t717 * t719, t722, fma(-t710 * t713, t716, t123_f));
+    let t124_f = fma(t200, t529, fma(t36, t528, fma(t32, t527, t28 * t526)));
+    let t125_f = fma(-t680 * t707, t707, fma(t202, t531, fma(t201, t530, t124_f)));
+    let t728 = fma(
+        -t723 * t725,
+        t725,
+        fma(-t717 * t720, t720, fma(-t710 * t714, t714, t125_f)),
     );
-    let t858 = 1.0 / t857;
-    let t164_f = fma(t249, t496, fma(t45, t495, fma(t41, t494, t37 * t493)));
-    let t165_f = fma(-t809 * t836, t837, fma(t251, t498, fma(t250, t497, t164_f)));
-    let t859 = t858
+    let t729 = 1.0 / t728;
+    let t126_f = fma(t200, t447, fma(t36, t446, fma(t32, t445, t28 * t444)));
+    let t127_f = fma(-t680 * t707, t708, fma(t202, t449, fma(t201, t448, t126_f)));
+    let t730 = t729
         * fma(
-            -t852 * t854,
-            t855,
-            fma(-t846 * t849, t850, fma(-t839 * t843, t844, t165_f)),
+            -t723 * t725,
+            t726,
+            fma(-t717 * t720, t721, fma(-t710 * t714, t715, t127_f)),
         );
-    let t166_f = fma(t249, t414, fma(t45, t413, fma(t41, t412, t37 * t411)));
-    let t167_f = fma(-t809 * t836, t838, fma(t251, t416, fma(t250, t415, t166_f)));
-    let t860 = t858
+    let t128_f = fma(t200, t365, fma(t36, t364, fma(t32, t363, t28 * t362)));
+    let t129_f = fma(-t680 * t707, t709, fma(t202, t367, fma(t201, t366, t128_f)));
+    let t731 = t729
         * fma(
-            -t852 * t854,
-            t856,
-            fma(-t846 * t849, t851, fma(-t839 * t843, t845, t167_f)),
+            -t723 * t725,
+            t727,
+            fma(-t717 * t720, t722, fma(-t710 * t714, t716, t129_f)),
         );
-    let t168_f = fma(t299, t496, fma(t65, t495, fma(t62, t494, t59 * t493)));
-    let t169_f = fma(-t809 * t837, t837, fma(t301, t498, fma(t300, t497, t168_f)));
-    let t170_f = fma(
-        -t852 * t855,
-        t855,
-        fma(-t846 * t850, t850, fma(-t839 * t844, t844, t169_f)),
+    let t130_f = fma(t250, t447, fma(t56, t446, fma(t53, t445, t50 * t444)));
+    let t131_f = fma(-t680 * t708, t708, fma(t252, t449, fma(t251, t448, t130_f)));
+    let t132_f = fma(
+        -t723 * t726,
+        t726,
+        fma(-t717 * t721, t721, fma(-t710 * t715, t715, t131_f)),
     );
-    let t861 = fma(-t857 * t859, t859, t170_f);
-    let t862 = 1.0 / t861;
-    let t171_f = fma(
-        -t839 * t844,
-        t845,
+    let t732 = fma(-t728 * t730, t730, t132_f);
+    let t733 = 1.0 / t732;
+    let t133_f = fma(
+        -t710 * t715,
+        t716,
         fma(
-            -t809 * t837,
-            t838,
+            -t680 * t708,
+            t709,
             fma(
-                t12,
+                t11,
                 fma(-p.m7 * p.c7x, p.c7z, p.i7xz),
-                t11 * fma(-p.m7 * p.c7y, p.c7z, p.i7yz),
+                t10 * fma(-p.m7 * p.c7y, p.c7z, p.i7yz),
             ),
         ),
     );
-    let t863 = t862
+    let t734 = t733
         * fma(
-            -t857 * t859,
-            t860,
-            fma(-t852 * t855, t856, fma(-t846 * t850, t851, t171_f)),
+            -t728 * t730,
+            t731,
+            fma(-t723 * t726, t727, fma(-t717 * t721, t722, t133_f)),
         );
-    let t172_f = fma(t113, t785, fma(t111, t791, fma(t110, t790, t109 * t789)));
-    let t173_f = fma(0.5, t802, fma(0.5, t801, fma(-t112, t786, t172_f)));
-    let t174_f = fma(0.5, t805, fma(-0.5, t804, fma(0.5, t803, t173_f)));
-    let t175_f = fma(t162, t714, fma(t160, t722, fma(t159, t721, t158 * t719)));
-    let t176_f = fma(0.5, t751, fma(0.5, t750, fma(-t161, t715, t175_f)));
-    let t177_f = fma(-0.5, t758, fma(0.5, t757, fma(0.5, t752, t176_f)));
-    let t178_f = fma(0.5, t773, fma(-0.5, t768, fma(0.5, t767, t177_f)));
-    let t179_f = fma(
+    let t134_f = fma(-t114, t649, fma(t113, t655, fma(t112, t654, t111 * t652)));
+    let t135_f = fma(0.5, t672, fma(0.5, t671, fma(0.5, t670, t134_f)));
+    let t136_f = fma(
         -dq3,
-        fma(-0.5, t774, t178_f),
+        fma(-0.5, t676, fma(0.5, t675, t135_f)),
         fma(
             -dq2,
-            fma(-0.5, t808, fma(0.5, t807, fma(-0.5, t806, t174_f))),
+            fma(t91, t101 + t652, fma(-0.5, t679, 0.5 * t678)),
             fma(
                 -dq1,
                 0.5
                     * fma(
                         2.0 * p.m1,
-                        fma(t101, dq1 * t100, t100 * (-dq1 * t101)),
-                        fma(
-                            -2.0 * t117,
-                            t147,
-                            fma(2.0, t148, fma(-2.0, t142, 2.0 * t144)),
-                        ) + t731,
+                        fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
+                        fma(-2.0 * t93, t105, fma(-2.0 * dq2, t96, 2.0 * t106)) + t660,
                     ),
                 u[0],
             ),
         ),
     );
-    let t180_f = fma(-dq6, t540, fma(-dq5, t622, fma(-dq4, t704, t179_f)));
-    let t864 = fma(-dq7, t458, t180_f);
-    let t181_f = fma(-0.5, t804, fma(0.5, t803, fma(0.5, t802, 0.5 * t801)));
-    let t182_f = fma(-0.5, t807, fma(0.5, t806, fma(-0.5, t805, t181_f)));
-    let t183_f = fma(
-        -0.5 * t15,
-        t794,
-        fma(
-            -0.5 * t104,
-            t792,
-            fma(
-                0.5 * t15,
-                t793,
-                0.5 * t16
-                    * (fma(
-                        -2.0 * t115,
-                        t145,
-                        fma(2.0, t148, fma(-2.0, t143, 2.0 * t142)),
-                    ) + t726),
-            ),
-        ),
-    );
-    let t184_f = fma(
-        0.5 * t16,
-        t794,
-        fma(
-            0.5 * t103,
-            t792,
-            fma(
-                0.5 * t15,
-                fma(-2.0 * t116, t146, fma(2.0, t148, fma(-2.0, t144, 2.0 * t143)))
-                    + t729,
-                0.5 * t16 * t793,
-            ),
-        ),
-    );
-    let t185_f = fma(t112, t799, fma(t111, t798, fma(t110, t797, t109 * t796)));
-    let t186_f = fma(
-        t16,
-        fma(-0.5 * t104, t795, t183_f),
-        fma(t114, fma(-t15, t785, t16 * t786), fma(t113, t800, t185_f)),
-    );
-    let t187_f = fma(t163, t715, fma(t160, t719, fma(t159, t718, t158 * t717)));
-    let t188_f = fma(0.5, t745, fma(0.5, t744, fma(-t162, t716, t187_f)));
-    let t189_f = fma(-0.5, t754, fma(0.5, t753, fma(0.5, t746, t188_f)));
-    let t190_f = fma(0.5, t769, fma(-0.5, t764, fma(0.5, t763, t189_f)));
-    let t191_f = fma(t161, t716, fma(t160, t721, fma(t159, t720, t158 * t718)));
-    let t192_f = fma(0.5, t748, fma(0.5, t747, fma(-t163, t714, t191_f)));
-    let t193_f = fma(-0.5, t756, fma(0.5, t755, fma(0.5, t749, t192_f)));
-    let t194_f = fma(0.5, t771, fma(-0.5, t766, fma(0.5, t765, t193_f)));
-    let t195_f = fma(-0.5, t759, fma(t159, t716, fma(-t160, t715, t161 * t713)));
-    let t196_f = fma(-0.5, t761, fma(t160, t714, fma(-t158, t716, t162 * t713)));
-    let t197_f = fma(
+    let t137_f = fma(-dq6, t491, fma(-dq5, t573, fma(-dq4, t643, t136_f)));
+    let t735 = fma(-dq7, t409, t137_f);
+    let t138_f = fma(t114, t650, fma(t113, t654, fma(t112, t653, t111 * t651)));
+    let t139_f = fma(0.5, t669, fma(0.5, t668, fma(-t115, t648, t138_f)));
+    let t140_f = fma(t162, t584, fma(t161, t589, fma(t160, t588, t159 * t586)));
+    let t141_f = fma(0.5, t616, fma(0.5, t615, fma(-t164, t582, t140_f)));
+    let t142_f = fma(-0.5, t624, fma(0.5, t623, fma(0.5, t617, t141_f)));
+    let t143_f = fma(0.5, t637, fma(-0.5, t632, fma(0.5, t631, t142_f)));
+    let t144_f = fma(
         -dq1,
-        fma(0.5, t808, t182_f),
+        fma(0.5, t679, 0.5 * t678),
         fma(
-            -t2,
+            -t1,
             fma(
                 p.g,
                 fma(
@@ -6896,21 +5923,21 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
                     p.c3z,
                     fma(p.m2, p.c2y, p.o3y * (p.m3 + p.m4 + p.m5 + p.m6 + p.m7)),
                 ),
-                fma(t5, t824, t6 * t812),
+                fma(t4, t695, t5 * t683),
             ),
             fma(
-                -t1,
+                -t0,
                 fma(
                     -p.g * p.m2,
                     p.c2x,
                     fma(
-                        t4,
-                        t821,
-                        t3
+                        t3,
+                        t692,
+                        t2
                             * fma(
                                 p.g,
-                                fma(p.o4x, -p.m4 - p.m5 - p.m6 - p.m7, -t99),
-                                fma(t6, t815, t5 * t812),
+                                fma(p.o4x, -p.m4 - p.m5 - p.m6 - p.m7, -t90),
+                                fma(t5, t686, t4 * t683),
                             ),
                     ),
                 ),
@@ -6918,320 +5945,322 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
             ),
         ),
     );
-    let t198_f = fma(
+    let t145_f = fma(
         -dq4,
-        fma(t104, t706, fma(t103, t705, fma(t15, t703, t16 * t702))),
+        fma(-0.5, t638, t143_f),
         fma(
             -dq3,
-            fma(
-                t104,
-                fma(-0.5, t778, fma(0.5, t777, fma(0.5, t762, t196_f))),
-                fma(
-                    t103,
-                    fma(-0.5, t776, fma(0.5, t775, fma(0.5, t760, t195_f))),
-                    fma(t15, fma(-0.5, t772, t194_f), t16 * fma(-0.5, t770, t190_f)),
-                ),
-            ),
+            fma(-0.5, t674, fma(0.5, t673, t139_f)),
             fma(
                 -dq2,
                 fma(
-                    t104,
-                    fma(-0.5 * t16, t792, 0.5 * t16 * t795),
-                    fma(
-                        t103,
-                        fma(-0.5 * t15, t795, 0.5 * t15 * t792),
-                        fma(t15, fma(0.5 * t103, t795, t184_f), t186_f),
-                    ),
+                    0.5,
+                    fma(-2.0 * p.c2z, t104, fma(2.0, t106, 2.0 * dq1 * t95))
+                        + (fma(
+                            -2.0 * t117,
+                            t147,
+                            fma(2.0, t149, fma(-2.0, t145, 2.0 * t144)),
+                        ) + t597),
+                    t91 * (t100 + t651),
                 ),
-                t197_f,
+                t144_f,
             ),
         ),
     );
-    let t199_f = fma(
-        -dq7,
-        fma(t104, t460, fma(t103, t459, fma(t15, t457, t16 * t456))),
+    let t146_f = fma(-dq7, t408, fma(-dq6, t490, fma(-dq5, t572, t145_f)));
+    let t736 = fma(-t704, t735, t146_f);
+    let t147_f = fma(
+        0.5 * t25,
+        t662,
         fma(
-            -dq6,
-            fma(t104, t542, fma(t103, t541, fma(t15, t539, t16 * t538))),
+            -0.5 * t107,
+            t657,
             fma(
-                -dq5,
-                fma(t104, t624, fma(t103, t623, fma(t15, t621, t16 * t620))),
-                t198_f,
+                0.5 * t25,
+                t658,
+                0.5 * t19
+                    * (fma(
+                        -2.0 * t116,
+                        t146,
+                        fma(2.0, t149, fma(-2.0, t144, 2.0 * t143)),
+                    ) + t594),
             ),
         ),
     );
-    let t865 = fma(-t833, t864, t199_f);
-    let t200_f = fma(t112, t741, fma(t111, t740, fma(t110, t739, t109 * t738)));
-    let t201_f = fma(t16, t779, fma(t114, t743, fma(t113, t742, t200_f)));
-    let t202_f = fma(t161, t741, fma(t160, t740, fma(t159, t739, t158 * t738)));
-    let t203_f = fma(t26, t779, fma(t163, t743, fma(t162, t742, t202_f)));
-    let t204_f = fma(t149, t782, fma(t34, t781, fma(t30, t780, t203_f)));
-    let t205_f = fma(-0.5, t682, fma(t208, t634, fma(-t209, t633, t213 * t632)));
-    let t206_f = fma(t149, t705, fma(t34, t704, fma(t30, t703, t26 * t702)));
-    let t207_f = fma(t149, t623, fma(t34, t622, fma(t30, t621, t26 * t620)));
-    let t208_f = fma(t149, t541, fma(t34, t540, fma(t30, t539, t26 * t538)));
-    let t209_f = fma(t149, t459, fma(t34, t458, fma(t30, t457, t26 * t456)));
-    let t210_f = fma(
+    let t148_f = fma(t114, -t25 * t649, fma(t113, t667, fma(t112, t666, t111 * t665)));
+    let t149_f = fma(
+        t25,
+        t677,
+        fma(t19, fma(-0.5 * t107, t664, t147_f), fma(t115, t19 * t649, t148_f)),
+    );
+    let t150_f = fma(t164, t583, fma(t161, t587, fma(t160, t586, t159 * t585)));
+    let t151_f = fma(0.5, t613, fma(0.5, t612, fma(-t163, t584, t150_f)));
+    let t152_f = fma(-0.5, t622, fma(0.5, t621, fma(0.5, t614, t151_f)));
+    let t153_f = fma(0.5, t635, fma(-0.5, t630, fma(0.5, t629, t152_f)));
+    let t154_f = fma(-0.5, t627, fma(t161, t582, fma(-t159, t584, t163 * t581)));
+    let t155_f = fma(
         -dq2,
-        fma(t104, t783, fma(t103, t782, fma(t15, t780, t201_f))),
+        fma(t91, t665, fma(0.5, t674, fma(-0.5, t673, fma(0.5, t669, 0.5 * t668)))),
         fma(
             -dq1,
-            t781,
+            t677,
             fma(
-                -t2,
+                -t1,
                 fma(
-                    t3,
-                    t821,
-                    t4
+                    t2,
+                    t692,
+                    t3
                         * fma(
                             p.g,
-                            fma(p.o4x, p.m4 + p.m5 + p.m6 + p.m7, t99),
-                            t828 + t829,
+                            fma(p.o4x, p.m4 + p.m5 + p.m6 + p.m7, t90),
+                            t699 + t700,
                         ),
                 ),
                 u[2],
             ),
         ),
     );
-    let t211_f = fma(
+    let t156_f = fma(
         -dq5,
-        fma(t151, t625, fma(t150, t624, t207_f)),
+        fma(t107, t574, fma(t25, t573, t19 * t571)),
         fma(
             -dq4,
             fma(
-                t151,
-                fma(-0.5, t701, fma(0.5, t700, fma(0.5, t683, t205_f))),
-                fma(t150, t706, t206_f),
+                t107,
+                fma(-0.5, t642, fma(0.5, t641, fma(0.5, t628, t154_f))),
+                fma(t25, t643, t19 * fma(-0.5, t636, t153_f)),
             ),
             fma(
                 -dq3,
                 fma(
-                    t151,
+                    t107,
                     fma(
-                        0.5 * t30,
-                        t735,
-                        fma(-0.5 * t26, t736, fma(-0.5 * t30, t723, 0.5 * t26 * t724)),
+                        0.5 * t19,
+                        t664,
+                        fma(-0.5 * t25, t663, fma(-0.5 * t19, t657, 0.5 * t25 * t656)),
                     ),
-                    fma(t150, t783, t204_f),
+                    t149_f,
                 ),
-                t210_f,
+                t155_f,
             ),
         ),
     );
-    let t212_f = fma(
-        -t834,
-        t864,
+    let t157_f = fma(
+        -t705,
+        t735,
         fma(
             -dq7,
-            fma(t151, t461, fma(t150, t460, t209_f)),
-            fma(-dq6, fma(t151, t543, fma(t150, t542, t208_f)), t211_f),
+            fma(t107, t411, fma(t25, t409, t19 * t407)),
+            fma(-dq6, fma(t107, t493, fma(t25, t491, t19 * t489)), t156_f),
         ),
     );
-    let t866 = fma(-t841, t865, t212_f);
-    let t213_f = fma(t112, t660, fma(t111, t659, fma(t110, t658, t109 * t657)));
-    let t214_f = fma(t16, t707, fma(t114, t662, fma(t113, t661, t213_f)));
-    let t215_f = fma(t161, t660, fma(t160, t659, fma(t159, t658, t158 * t657)));
-    let t216_f = fma(t26, t707, fma(t163, t662, fma(t162, t661, t215_f)));
-    let t217_f = fma(t149, t710, fma(t34, t709, fma(t30, t708, t216_f)));
-    let t218_f = fma(t211, t660, fma(t210, t659, fma(t209, t658, t208 * t657)));
-    let t219_f = fma(t38, t707, fma(t213, t662, fma(t212, t661, t218_f)));
-    let t220_f = fma(t199, t710, fma(t46, t709, fma(t42, t708, t219_f)));
-    let t221_f = fma(t199, t623, fma(t46, t622, fma(t42, t621, t38 * t620)));
-    let t222_f = fma(t199, t541, fma(t46, t540, fma(t42, t539, t38 * t538)));
-    let t223_f = fma(t199, t459, fma(t46, t458, fma(t42, t457, t38 * t456)));
-    let t224_f = fma(
-        -dq1,
-        t709,
-        fma(-t2 * t3, fma(t5, t815, t6 * t827), fma(-t1, t828 + t829, u[3])),
+    let t737 = fma(-t712, t736, t157_f);
+    let t158_f = fma(t114, t609, fma(t113, t608, fma(t112, t607, t111 * t606)));
+    let t159_f = fma(t25, t646, fma(t19, t644, fma(t115, t611, t158_f)));
+    let t160_f = fma(t162, t609, fma(t161, t608, fma(t160, t607, t159 * t606)));
+    let t161_f = fma(t29, t644, fma(t164, t611, fma(t163, t610, t160_f)));
+    let t162_f = fma(
+        t150,
+        fma(
+            0.5 * t37,
+            t604,
+            fma(-0.5 * t33, t605, fma(-0.5 * t37, t592, 0.5 * t33 * t593)),
+        ),
+        fma(t37, t646, fma(t33, t645, t161_f)),
     );
-    let t225_f = fma(
+    let t163_f = fma(-0.5, t547, fma(t210, t504, fma(-t211, t503, t212 * t501)));
+    let t164_f = fma(-0.5, t551, fma(t209, t503, fma(-t210, t502, t214 * t501)));
+    let t165_f = fma(
+        t150,
+        fma(-0.5, t566, fma(0.5, t565, fma(0.5, t548, t163_f))),
+        fma(t37, t573, fma(t33, t572, t29 * t571)),
+    );
+    let t166_f = fma(t150, t492, fma(t37, t491, fma(t33, t490, t29 * t489)));
+    let t167_f = fma(t150, t410, fma(t37, t409, fma(t33, t408, t29 * t407)));
+    let t168_f = fma(
+        -dq1,
+        t646,
+        fma(-t1 * t2, fma(t4, t686, t5 * t698), fma(-t0, t699 + t700, u[3])),
+    );
+    let t169_f = fma(
         -dq4,
-        fma(t201, t712, fma(t200, t711, t220_f)),
         fma(
-            -dq3,
-            fma(t151, t712, fma(t150, t711, t217_f)),
-            fma(-dq2, fma(t104, t711, fma(t103, t710, fma(t15, t708, t214_f))), t224_f),
-        ),
-    );
-    let t226_f = fma(
-        -dq7,
-        fma(t201, t461, fma(t200, t460, t223_f)),
-        fma(
-            -dq6,
-            fma(t201, t543, fma(t200, t542, t222_f)),
-            fma(-dq5, fma(t201, t625, fma(t200, t624, t221_f)), t225_f),
-        ),
-    );
-    let t867 = fma(-t848, t866, fma(-t842, t865, fma(-t835, t864, t226_f)));
-    let t227_f = fma(t112, t578, fma(t111, t577, fma(t110, t576, t109 * t575)));
-    let t228_f = fma(t16, t626, fma(t114, t580, fma(t113, t579, t227_f)));
-    let t229_f = fma(t161, t578, fma(t160, t577, fma(t159, t576, t158 * t575)));
-    let t230_f = fma(t26, t626, fma(t163, t580, fma(t162, t579, t229_f)));
-    let t231_f = fma(t149, t629, fma(t34, t628, fma(t30, t627, t230_f)));
-    let t232_f = fma(t211, t578, fma(t210, t577, fma(t209, t576, t208 * t575)));
-    let t233_f = fma(t38, t626, fma(t213, t580, fma(t212, t579, t232_f)));
-    let t234_f = fma(t199, t629, fma(t46, t628, fma(t42, t627, t233_f)));
-    let t235_f = fma(t261, t578, fma(t260, t577, fma(t259, t576, t258 * t575)));
-    let t236_f = fma(t37, t626, fma(t263, t580, fma(t262, t579, t235_f)));
-    let t237_f = fma(t249, t629, fma(t45, t628, fma(t41, t627, t236_f)));
-    let t238_f = fma(t249, t541, fma(t45, t540, fma(t41, t539, t37 * t538)));
-    let t239_f = fma(t249, t459, fma(t45, t458, fma(t41, t457, t37 * t456)));
-    let t240_f = fma(
-        -dq1,
-        t628,
-        fma(
-            -t1 * t6,
-            fma(p.g * t7, t94, t8 * t811),
-            fma(-t2, fma(t4, t825 + t826, t3 * t5 * (t819 + t820)), u[4]),
-        ),
-    );
-    let t241_f = fma(
-        -dq4,
-        fma(t201, t631, fma(t200, t630, t234_f)),
-        fma(
-            -dq3,
-            fma(t151, t631, fma(t150, t630, t231_f)),
-            fma(-dq2, fma(t104, t630, fma(t103, t629, fma(t15, t627, t228_f))), t240_f),
-        ),
-    );
-    let t242_f = fma(
-        -dq7,
-        fma(t251, t461, fma(t250, t460, t239_f)),
-        fma(
-            -dq6,
-            fma(t251, t543, fma(t250, t542, t238_f)),
-            fma(-dq5, fma(t251, t631, fma(t250, t630, t237_f)), t241_f),
-        ),
-    );
-    let t243_f = fma(-t849, t866, fma(-t843, t865, fma(-t836, t864, t242_f)));
-    let t868 = fma(-t854, t867, t243_f);
-    let t244_f = fma(t112, t496, fma(t111, t495, fma(t110, t494, t109 * t493)));
-    let t245_f = fma(t16, t544, fma(t114, t498, fma(t113, t497, t244_f)));
-    let t246_f = fma(t161, t496, fma(t160, t495, fma(t159, t494, t158 * t493)));
-    let t247_f = fma(t26, t544, fma(t163, t498, fma(t162, t497, t246_f)));
-    let t248_f = fma(t149, t547, fma(t34, t546, fma(t30, t545, t247_f)));
-    let t249_f = fma(t211, t496, fma(t210, t495, fma(t209, t494, t208 * t493)));
-    let t250_f = fma(t38, t544, fma(t213, t498, fma(t212, t497, t249_f)));
-    let t251_f = fma(t199, t547, fma(t46, t546, fma(t42, t545, t250_f)));
-    let t252_f = fma(t261, t496, fma(t260, t495, fma(t259, t494, t258 * t493)));
-    let t253_f = fma(t37, t544, fma(t263, t498, fma(t262, t497, t252_f)));
-    let t254_f = fma(t249, t547, fma(t45, t546, fma(t41, t545, t253_f)));
-    let t255_f = fma(t311, t496, fma(t310, t495, fma(t309, t494, t308 * t493)));
-    let t256_f = fma(t59, t544, fma(t313, t498, fma(t312, t497, t255_f)));
-    let t257_f = fma(t299, t547, fma(t65, t546, fma(t62, t545, t256_f)));
-    let t258_f = fma(t299, t459, fma(t65, t458, fma(t62, t457, t59 * t456)));
-    let t259_f = fma(
-        -dq1,
-        t546,
-        fma(
-            -t1,
-            fma(t6 * t7, t831, t5 * t830),
+            t152,
             fma(
-                -t2,
-                fma(t4 * t8, t831, t3 * fma(t6, t830, t5 * t7 * (t813 + t814))),
+                0.5 * t33,
+                t603,
+                fma(-0.5 * t29, t604, fma(-0.5 * t33, t591, 0.5 * t29 * t592)),
+            ),
+            fma(t151, t647, t162_f),
+        ),
+        fma(-dq3, fma(t107, t647, t159_f), fma(-dq2, fma(t91, t606, t645), t168_f)),
+    );
+    let t170_f = fma(
+        -dq7,
+        fma(t152, t412, fma(t151, t411, t167_f)),
+        fma(
+            -dq6,
+            fma(t152, t494, fma(t151, t493, t166_f)),
+            fma(
+                -dq5,
+                fma(
+                    t152,
+                    fma(-0.5, t570, fma(0.5, t569, fma(0.5, t552, t164_f))),
+                    fma(t151, t574, t165_f),
+                ),
+                t169_f,
+            ),
+        ),
+    );
+    let t738 = fma(-t719, t737, fma(-t713, t736, fma(-t706, t735, t170_f)));
+    let t171_f = fma(t114, t529, fma(t113, t528, fma(t112, t527, t111 * t526)));
+    let t172_f = fma(t25, t577, fma(t19, t575, fma(t115, t531, t171_f)));
+    let t173_f = fma(t162, t529, fma(t161, t528, fma(t160, t527, t159 * t526)));
+    let t174_f = fma(t29, t575, fma(t164, t531, fma(t163, t530, t173_f)));
+    let t175_f = fma(t150, t578, fma(t37, t577, fma(t33, t576, t174_f)));
+    let t176_f = fma(t212, t529, fma(t211, t528, fma(t210, t527, t209 * t526)));
+    let t177_f = fma(t28, t575, fma(t214, t531, fma(t213, t530, t176_f)));
+    let t178_f = fma(t200, t578, fma(t36, t577, fma(t32, t576, t177_f)));
+    let t179_f = fma(t200, t492, fma(t36, t491, fma(t32, t490, t28 * t489)));
+    let t180_f = fma(t200, t410, fma(t36, t409, fma(t32, t408, t28 * t407)));
+    let t181_f = fma(
+        -dq1,
+        t577,
+        fma(
+            -t0 * t5,
+            fma(p.g * t6, t85, t7 * t682),
+            fma(-t1, fma(t3, t696 + t697, t2 * t4 * (t690 + t691)), u[4]),
+        ),
+    );
+    let t182_f = fma(
+        -dq4,
+        fma(t152, t580, fma(t151, t579, t175_f)),
+        fma(-dq3, fma(t107, t579, t172_f), fma(-dq2, fma(t91, t526, t576), t181_f)),
+    );
+    let t183_f = fma(
+        -dq7,
+        fma(t202, t412, fma(t201, t411, t180_f)),
+        fma(
+            -dq6,
+            fma(t202, t494, fma(t201, t493, t179_f)),
+            fma(-dq5, fma(t202, t580, fma(t201, t579, t178_f)), t182_f),
+        ),
+    );
+    let t184_f = fma(-t720, t737, fma(-t714, t736, fma(-t707, t735, t183_f)));
+    let t739 = fma(-t725, t738, t184_f);
+    let t185_f = fma(t114, t447, fma(t113, t446, fma(t112, t445, t111 * t444)));
+    let t186_f = fma(t25, t497, fma(t19, t495, fma(t115, t449, t185_f)));
+    let t187_f = fma(t162, t447, fma(t161, t446, fma(t160, t445, t159 * t444)));
+    let t188_f = fma(t29, t495, fma(t164, t449, fma(t163, t448, t187_f)));
+    let t189_f = fma(t150, t498, fma(t37, t497, fma(t33, t496, t188_f)));
+    let t190_f = fma(t212, t447, fma(t211, t446, fma(t210, t445, t209 * t444)));
+    let t191_f = fma(t28, t495, fma(t214, t449, fma(t213, t448, t190_f)));
+    let t192_f = fma(t200, t498, fma(t36, t497, fma(t32, t496, t191_f)));
+    let t193_f = fma(t262, t447, fma(t261, t446, fma(t260, t445, t259 * t444)));
+    let t194_f = fma(t50, t495, fma(t264, t449, fma(t263, t448, t193_f)));
+    let t195_f = fma(t250, t498, fma(t56, t497, fma(t53, t496, t194_f)));
+    let t196_f = fma(t250, t410, fma(t56, t409, fma(t53, t408, t50 * t407)));
+    let t197_f = fma(
+        -dq1,
+        t497,
+        fma(
+            -t0,
+            fma(t5 * t6, t702, t4 * t701),
+            fma(
+                -t1,
+                fma(t3 * t7, t702, t2 * fma(t5, t701, t4 * t6 * (t684 + t685))),
                 u[5],
             ),
         ),
     );
-    let t260_f = fma(
+    let t198_f = fma(
         -dq4,
-        fma(t201, t549, fma(t200, t548, t251_f)),
-        fma(
-            -dq3,
-            fma(t151, t549, fma(t150, t548, t248_f)),
-            fma(-dq2, fma(t104, t548, fma(t103, t547, fma(t15, t545, t245_f))), t259_f),
-        ),
+        fma(t152, t500, fma(t151, t499, t189_f)),
+        fma(-dq3, fma(t107, t499, t186_f), fma(-dq2, fma(t91, t444, t496), t197_f)),
     );
-    let t261_f = fma(
+    let t199_f = fma(
         -dq7,
-        fma(t301, t461, fma(t300, t460, t258_f)),
+        fma(t252, t412, fma(t251, t411, t196_f)),
         fma(
             -dq6,
-            fma(t301, t549, fma(t300, t548, t257_f)),
-            fma(-dq5, fma(t251, t549, fma(t250, t548, t254_f)), t260_f),
+            fma(t252, t500, fma(t251, t499, t195_f)),
+            fma(-dq5, fma(t202, t500, fma(t201, t499, t192_f)), t198_f),
         ),
     );
-    let t262_f = fma(-t850, t866, fma(-t844, t865, fma(-t837, t864, t261_f)));
-    let t869 = fma(-t859, t868, fma(-t855, t867, t262_f));
-    let t263_f = fma(
-        -t839 * t845,
-        t845,
-        fma(-t809 * t838, t838, fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz)),
+    let t200_f = fma(-t721, t737, fma(-t715, t736, fma(-t708, t735, t199_f)));
+    let t740 = fma(-t730, t739, fma(-t726, t738, t200_f));
+    let t201_f = fma(
+        -t710 * t716,
+        t716,
+        fma(-t680 * t709, t709, fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz)),
     );
-    let t264_f = fma(
-        -t857 * t860,
-        t860,
-        fma(-t852 * t856, t856, fma(-t846 * t851, t851, t263_f)),
+    let t202_f = fma(
+        -t728 * t731,
+        t731,
+        fma(-t723 * t727, t727, fma(-t717 * t722, t722, t201_f)),
     );
-    let t265_f = fma(t112, t414, fma(t111, t413, fma(t110, t412, t109 * t411)));
-    let t266_f = fma(t16, t462, fma(t114, t416, fma(t113, t415, t265_f)));
-    let t267_f = fma(t161, t414, fma(t160, t413, fma(t159, t412, t158 * t411)));
-    let t268_f = fma(t26, t462, fma(t163, t416, fma(t162, t415, t267_f)));
-    let t269_f = fma(t149, t465, fma(t34, t464, fma(t30, t463, t268_f)));
-    let t270_f = fma(t211, t414, fma(t210, t413, fma(t209, t412, t208 * t411)));
-    let t271_f = fma(t38, t462, fma(t213, t416, fma(t212, t415, t270_f)));
-    let t272_f = fma(t199, t465, fma(t46, t464, fma(t42, t463, t271_f)));
-    let t273_f = fma(t261, t414, fma(t260, t413, fma(t259, t412, t258 * t411)));
-    let t274_f = fma(t37, t462, fma(t263, t416, fma(t262, t415, t273_f)));
-    let t275_f = fma(t249, t465, fma(t45, t464, fma(t41, t463, t274_f)));
-    let t276_f = fma(t311, t414, fma(t310, t413, fma(t309, t412, t308 * t411)));
-    let t277_f = fma(t59, t462, fma(t313, t416, fma(t312, t415, t276_f)));
-    let t278_f = fma(t299, t465, fma(t65, t464, fma(t62, t463, t277_f)));
-    let t279_f = fma(
+    let t203_f = fma(t114, t365, fma(t113, t364, fma(t112, t363, t111 * t362)));
+    let t204_f = fma(t25, t415, fma(t19, t413, fma(t115, t367, t203_f)));
+    let t205_f = fma(t162, t365, fma(t161, t364, fma(t160, t363, t159 * t362)));
+    let t206_f = fma(t29, t413, fma(t164, t367, fma(t163, t366, t205_f)));
+    let t207_f = fma(t150, t416, fma(t37, t415, fma(t33, t414, t206_f)));
+    let t208_f = fma(t212, t365, fma(t211, t364, fma(t210, t363, t209 * t362)));
+    let t209_f = fma(t28, t413, fma(t214, t367, fma(t213, t366, t208_f)));
+    let t210_f = fma(t200, t416, fma(t36, t415, fma(t32, t414, t209_f)));
+    let t211_f = fma(t262, t365, fma(t261, t364, fma(t260, t363, t259 * t362)));
+    let t212_f = fma(t50, t413, fma(t264, t367, fma(t263, t366, t211_f)));
+    let t213_f = fma(t250, t416, fma(t56, t415, fma(t53, t414, t212_f)));
+    let t214_f = fma(
         -dq1,
-        t464,
+        t415,
         fma(
-            -t1,
+            -t0,
             fma(
-                p.g * p.m7 * t5 * t10,
-                t80,
-                t6 * fma(p.g * p.m7 * t8, t13 - t14, p.g * p.m7 * t7 * t9 * t80),
+                p.g * p.m7 * t4 * t9,
+                t71,
+                t5 * fma(p.g * p.m7 * t7, t12 - t13, p.g * p.m7 * t6 * t8 * t71),
             ),
             fma(
-                -t2,
+                -t1,
                 fma(
-                    t4,
-                    fma(p.g * p.m7 * t8 * t9, t80, p.g * p.m7 * t7 * t98),
-                    t3
+                    t3,
+                    fma(p.g * p.m7 * t7 * t8, t71, p.g * p.m7 * t6 * t89),
+                    t2
                         * fma(
-                            p.g * p.m7 * t6 * t10,
-                            t80,
-                            t5 * fma(p.g * p.m7 * t8, t98, p.g * p.m7 * t7 * t9 * t89),
+                            p.g * p.m7 * t5 * t9,
+                            t71,
+                            t4 * fma(p.g * p.m7 * t7, t89, p.g * p.m7 * t6 * t8 * t80),
                         ),
                 ),
                 u[6],
             ),
         ),
     );
-    let t280_f = fma(
+    let t215_f = fma(
         -dq4,
-        fma(t201, t467, fma(t200, t466, t272_f)),
-        fma(
-            -dq3,
-            fma(t151, t467, fma(t150, t466, t269_f)),
-            fma(-dq2, fma(t104, t466, fma(t103, t465, fma(t15, t463, t266_f))), t279_f),
-        ),
+        fma(t152, t418, fma(t151, t417, t207_f)),
+        fma(-dq3, fma(t107, t417, t204_f), fma(-dq2, fma(t91, t362, t414), t214_f)),
     );
-    let t281_f = fma(
-        -t838,
-        t864,
+    let t216_f = fma(
+        -t709,
+        t735,
         fma(
             -dq6,
-            fma(t301, t467, fma(t300, t466, t278_f)),
-            fma(-dq5, fma(t251, t467, fma(t250, t466, t275_f)), t280_f),
+            fma(t252, t418, fma(t251, t417, t213_f)),
+            fma(-dq5, fma(t202, t418, fma(t201, t417, t210_f)), t215_f),
         ),
     );
-    let t282_f = fma(-t856, t867, fma(-t851, t866, fma(-t845, t865, t281_f)));
-    let t870 = (1.0 / fma(-t861 * t863, t863, t264_f))
-        * fma(-t863, t869, fma(-t860, t868, t282_f));
-    let t871 = fma(-t863, t870, t862 * t869);
-    let t872 = fma(-t860, t870, fma(-t859, t871, t858 * t868));
-    let t873 = fma(-t856, t870, fma(-t855, t871, fma(-t854, t872, t853 * t867)));
-    let t283_f = fma(-t850, t871, fma(-t849, t872, fma(-t848, t873, t847 * t866)));
-    let t874 = fma(-t851, t870, t283_f);
-    let t284_f = fma(-t843, t872, fma(-t842, t873, fma(-t841, t874, t840 * t865)));
-    let t875 = fma(-t845, t870, fma(-t844, t871, t284_f));
-    let t285_f = fma(-t835, t873, fma(-t834, t874, fma(-t833, t875, t832 * t864)));
+    let t217_f = fma(-t727, t738, fma(-t722, t737, fma(-t716, t736, t216_f)));
+    let t741 = (1.0 / fma(-t732 * t734, t734, t202_f))
+        * fma(-t734, t740, fma(-t731, t739, t217_f));
+    let t742 = fma(-t734, t741, t733 * t740);
+    let t743 = fma(-t731, t741, fma(-t730, t742, t729 * t739));
+    let t744 = fma(-t727, t741, fma(-t726, t742, fma(-t725, t743, t724 * t738)));
+    let t218_f = fma(-t721, t742, fma(-t720, t743, fma(-t719, t744, t718 * t737)));
+    let t745 = fma(-t722, t741, t218_f);
+    let t219_f = fma(-t714, t743, fma(-t713, t744, fma(-t712, t745, t711 * t736)));
+    let t746 = fma(-t716, t741, fma(-t715, t742, t219_f));
+    let t220_f = fma(-t706, t744, fma(-t705, t745, fma(-t704, t746, t703 * t735)));
     [
         dq1,
         dq2,
@@ -7240,20 +6269,19 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         dq5,
         dq6,
         dq7,
-        fma(-t838, t870, fma(-t837, t871, fma(-t836, t872, t285_f))),
-        t875,
-        t874,
-        t873,
-        t872,
-        t871,
-        t870,
+        fma(-t709, t741, fma(-t708, t742, fma(-t707, t743, t220_f))),
+        t746,
+        t745,
+        t744,
+        t743,
+        t742,
+        t741,
     ]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
 ///
 /// `s` and the result are packed: the 14 × 14 S as its row-major upper triangle, 105 entries: S1_1, S1_2, …, S1_14, S2_2, …, S14_14.
 pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RICCATI] {
-    let q1 = x[0];
     let q2 = x[1];
     let q3 = x[2];
     let q4 = x[3];
@@ -7372,181 +6400,181 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let s13_13 = s[102];
     let s13_14 = s[103];
     let s14_14 = s[104];
-    let t0 = q1.sin();
-    let t1 = q2.cos();
-    let t2 = q2.sin();
-    let t3 = q3.cos();
-    let t4 = q3.sin();
-    let t5 = q4.cos();
-    let t6 = q4.sin();
-    let t7 = q5.cos();
-    let t8 = q5.sin();
-    let t9 = q6.cos();
-    let t10 = q6.sin();
-    let t11 = q7.cos();
-    let t12 = q7.sin();
-    let t13 = q1.cos();
-    let t14 = -t0;
-    let t15 = t0;
-    let t16 = t1 * t13;
-    let t17 = -t2 * t13;
-    let t18 = t1 * t15;
-    let t19 = -t2 * t15;
-    let t20 = -t2;
-    let t21 = -t1;
-    let t22 = fma(t4, t14, t3 * t16);
-    let t23 = fma(-t4, t16, t3 * t14);
-    let t24 = -t17;
-    let t25 = p.o3y * t17;
-    let t26 = fma(t4, t13, t3 * t18);
-    let t27 = fma(-t4, t18, t3 * t13);
-    let t28 = -t19;
-    let t29 = p.o3y * t19;
-    let t30 = t3 * t20;
-    let t31 = -t4 * t20;
-    let t32 = -t21;
-    let t33 = fma(p.o3y, t21, p.o1z);
-    let t34 = fma(t6, t24, t5 * t22);
-    let t35 = fma(-t6, t22, t5 * t24);
-    let t36 = -t23;
-    let t37 = fma(p.o4x, t22, t25);
-    let t38 = fma(t6, t28, t5 * t26);
-    let t39 = fma(-t6, t26, t5 * t28);
-    let t40 = -t27;
-    let t41 = fma(p.o4x, t26, t29);
-    let t42 = fma(t6, t32, t5 * t30);
-    let t43 = fma(-t6, t30, t5 * t32);
-    let t44 = -t31;
-    let t45 = fma(p.o4x, t30, t33);
-    let t46 = fma(-t8, t36, t7 * t34);
-    let t47 = fma(-t7, t36, -t8 * t34);
-    let t48 = fma(p.o5y, t35, fma(p.o5x, t34, t37));
-    let t49 = fma(-t8, t40, t7 * t38);
-    let t50 = fma(-t7, t40, -t8 * t38);
-    let t51 = fma(p.o5y, t39, fma(p.o5x, t38, t41));
-    let t52 = fma(-t8, t44, t7 * t42);
-    let t53 = fma(-t7, t44, -t8 * t42);
-    let t54 = fma(p.o5y, t43, fma(p.o5x, t42, t45));
-    let t55 = fma(t10, t35, t9 * t46);
-    let t56 = fma(-t10, t46, t9 * t35);
-    let t57 = -t47;
-    let t58 = fma(t10, t39, t9 * t49);
-    let t59 = fma(-t10, t49, t9 * t39);
-    let t60 = -t50;
-    let t61 = fma(t10, t43, t9 * t52);
-    let t62 = fma(-t10, t52, t9 * t43);
-    let t63 = -t53;
-    let t64 = fma(t12, t57, t11 * t55);
-    let t65 = fma(-t12, t55, t11 * t57);
-    let t66 = -t56;
-    let t67 = fma(p.o7x, t55, t48);
-    let t68 = fma(t12, t60, t11 * t58);
-    let t69 = fma(-t12, t58, t11 * t60);
-    let t70 = -t59;
-    let t71 = fma(p.o7x, t58, t51);
-    let t72 = fma(t12, t63, t11 * t61);
-    let t73 = fma(-t12, t61, t11 * t63);
-    let t74 = -t62;
-    let t75 = fma(p.o7x, t61, t54);
-    let t76 = fma(p.c1y, t14, p.c1x * t13);
-    let t77 = fma(p.c1y, t13, p.c1x * t15);
-    let t78 = p.o1z + p.c1z;
-    let t79 = -p.o1z * t13;
-    let t80 = p.o1z * t14;
-    let t81 = dq2 * t14;
-    let t82 = dq2 * t13;
-    let t83 = dq2 * t79;
-    let t84 = dq2 * t80;
-    let t85 = -dq1 * t13;
-    let t86 = dq1 * t14;
-    let t87 = fma(-t14, t82, t13 * t81);
-    let t88 = -dq1 * t80;
-    let t89 = dq1 * t79;
-    let t90 = fma(-t14, t84, fma(t13, t83, fma(-t79, t82, t80 * t81)));
-    let t91 = fma(p.c2z, t14, fma(p.c2y, t17, p.c2x * t16));
-    let t92 = fma(p.c2z, t13, fma(p.c2y, t19, p.c2x * t18));
-    let t93 = fma(p.c2y, t21, fma(p.c2x, t20, p.o1z));
-    let t94 = fma(p.i2xz, t14, fma(p.i2xy, t17, p.i2xx * t16));
-    let t95 = fma(p.i2yz, t14, fma(p.i2yy, t17, p.i2xy * t16));
-    let t96 = fma(p.i2zz, t14, fma(p.i2yz, t17, p.i2xz * t16));
-    let t97 = fma(p.i2xz, t13, fma(p.i2xy, t19, p.i2xx * t18));
-    let t98 = fma(p.i2yz, t13, fma(p.i2yy, t19, p.i2xy * t18));
-    let t99 = fma(t14, t96, fma(t17, t95, t16 * t94));
-    let t100 = fma(t13, t96, fma(t19, t95, t18 * t94));
-    let t101 = fma(t21, t95, t20 * t94);
-    let t102 = fma(
-        t13,
-        fma(p.i2zz, t13, fma(p.i2yz, t19, p.i2xz * t18)),
-        fma(t19, t98, t18 * t97),
-    );
-    let t103 = fma(t21, t98, t20 * t97);
+    let t0 = q2.cos();
+    let t1 = q3.cos();
+    let t2 = q3.sin();
+    let t3 = q4.cos();
+    let t4 = q4.sin();
+    let t5 = q5.cos();
+    let t6 = q5.sin();
+    let t7 = q6.cos();
+    let t8 = q6.sin();
+    let t9 = q7.cos();
+    let t10 = q7.sin();
+    let t11 = t0;
+    let t12 = -q2.sin();
+    let t13 = -t0;
+    let t14 = t1 * t11;
+    let t15 = -t2 * t11;
+    let t16 = -t12;
+    let t17 = p.o3y * t12;
+    let t18 = t2;
+    let t19 = t1;
+    let t20 = t1 * t12;
+    let t21 = -t2 * t12;
+    let t22 = -t13;
+    let t23 = p.o3y * t13;
+    let t24 = fma(t4, t16, t3 * t14);
+    let t25 = fma(-t4, t14, t3 * t16);
+    let t26 = -t15;
+    let t27 = fma(p.o4x, t14, t17);
+    let t28 = t3 * t18;
+    let t29 = -t4 * t18;
+    let t30 = -t19;
+    let t31 = p.o4x * t18;
+    let t32 = fma(t4, t22, t3 * t20);
+    let t33 = fma(-t4, t20, t3 * t22);
+    let t34 = -t21;
+    let t35 = fma(p.o4x, t20, t23);
+    let t36 = fma(-t6, t26, t5 * t24);
+    let t37 = fma(-t5, t26, -t6 * t24);
+    let t38 = fma(p.o5y, t25, fma(p.o5x, t24, t27));
+    let t39 = fma(-t6, t30, t5 * t28);
+    let t40 = fma(-t5, t30, -t6 * t28);
+    let t41 = fma(p.o5y, t29, fma(p.o5x, t28, t31));
+    let t42 = fma(-t6, t34, t5 * t32);
+    let t43 = fma(-t5, t34, -t6 * t32);
+    let t44 = fma(p.o5y, t33, fma(p.o5x, t32, t35));
+    let t45 = fma(t8, t25, t7 * t36);
+    let t46 = fma(-t8, t36, t7 * t25);
+    let t47 = -t37;
+    let t48 = fma(t8, t29, t7 * t39);
+    let t49 = fma(-t8, t39, t7 * t29);
+    let t50 = -t40;
+    let t51 = fma(t8, t33, t7 * t42);
+    let t52 = fma(-t8, t42, t7 * t33);
+    let t53 = -t43;
+    let t54 = fma(t10, t47, t9 * t45);
+    let t55 = fma(-t10, t45, t9 * t47);
+    let t56 = -t46;
+    let t57 = fma(p.o7x, t45, t38);
+    let t58 = fma(t10, t50, t9 * t48);
+    let t59 = fma(-t10, t48, t9 * t50);
+    let t60 = -t49;
+    let t61 = fma(p.o7x, t48, t41);
+    let t62 = fma(t10, t53, t9 * t51);
+    let t63 = fma(-t10, t51, t9 * t53);
+    let t64 = -t52;
+    let t65 = fma(p.o7x, t51, t44);
+    let t66 = -dq1;
+    let t67 = fma(p.c2y, t12, p.c2x * t11);
+    let t68 = fma(p.c2y, t13, p.c2x * t12);
+    let t69 = p.i2xy * t12;
+    let t70 = fma(p.i2yz, t12, p.i2xz * t11);
+    let t71 = fma(t13, fma(p.i2yy, t12, p.i2xy * t11), t12 * fma(p.i2xx, t11, t69));
+    let t72 = p.m2 * t67;
+    let t73 = p.m2 * p.c2z;
+    let t74 = p.m2 * fma(t68, t68, fma(t67, t67, p.c2z * p.c2z));
+    let t75 = fma(-p.c2z, t72, t70);
+    let t76 = fma(-t68, t72, t71);
+    let t77 = dq1 * t67;
+    let t78 = -dq2 * t67;
+    let t79 = p.m2 * t77;
+    let t80 = p.m2 * t78;
+    let t81 = p.m2 * fma(t68, t78, fma(p.c2z, t77, t67 * fma(-dq1, p.c2z, dq2 * t68)));
+    let t82 = fma(-t17, t22, t16 * t23);
+    let t83 = dq3 * t16;
+    let t84 = fma(dq3, t22, dq1);
+    let t85 = dq3 * t82;
+    let t86 = dq2 * t22;
+    let t87 = fma(-t22, t83, t16 * t84);
+    let t88 = -dq2 * t16;
+    let t89 = fma(-t82, t84, t22 * t85);
+    let t90 = fma(-t16, t85, t82 * t83);
+    let t91 = fma(p.c3z, t16, fma(p.c3y, t15, fma(p.c3x, t14, t17)));
+    let t92 = fma(p.c3y, t19, p.c3x * t18);
+    let t93 = fma(p.c3z, t22, fma(p.c3y, t21, fma(p.c3x, t20, t23)));
+    let t94 = fma(p.i3xz, t16, fma(p.i3xy, t15, p.i3xx * t14));
+    let t95 = fma(p.i3yz, t16, fma(p.i3yy, t15, p.i3xy * t14));
+    let t96 = fma(p.i3zz, t16, fma(p.i3yz, t15, p.i3xz * t14));
+    let t97 = fma(p.i3xy, t19, p.i3xx * t18);
+    let t98 = fma(p.i3yy, t19, p.i3xy * t18);
+    let t99 = fma(t16, t96, fma(t15, t95, t14 * t94));
+    let t100 = fma(t19, t95, t18 * t94);
+    let t101 = fma(t22, t96, fma(t21, t95, t20 * t94));
+    let t102 = fma(t19, t98, t18 * t97);
+    let t103 = fma(t22, fma(p.i3yz, t19, p.i3xz * t18), fma(t21, t98, t20 * t97));
     let t104 = fma(
-        t21,
-        fma(p.i2yy, t21, p.i2xy * t20),
-        t20 * fma(p.i2xy, t21, p.i2xx * t20),
+        t22,
+        fma(p.i3zz, t22, fma(p.i3yz, t21, p.i3xz * t20)),
+        fma(
+            t21,
+            fma(p.i3yz, t22, fma(p.i3yy, t21, p.i3xy * t20)),
+            t20 * fma(p.i3xz, t22, fma(p.i3xy, t21, p.i3xx * t20)),
+        ),
     );
-    let t105 = p.m2 * t91;
-    let t106 = p.m2 * t92;
-    let t107 = p.m2 * t93;
-    let t108 = p.m2 * fma(t93, t93, fma(t92, t92, t91 * t91));
+    let t105 = p.m3 * t91;
+    let t106 = p.m3 * t92;
+    let t107 = p.m3 * t93;
+    let t108 = p.m3 * fma(t93, t93, fma(t92, t92, t91 * t91));
     let t109 = fma(-t91, t105, t99) + t108;
     let t110 = fma(-t92, t105, t100);
     let t111 = fma(-t93, t105, t101);
     let t112 = fma(-t92, t106, t102 + t108);
     let t113 = fma(-t93, t106, t103);
     let t114 = fma(-t93, t107, t104 + t108);
-    let t115 = fma(-dq1, t92, fma(t82, t93, t83));
-    let t116 = fma(-t81, t93, fma(dq1, t91, t84));
-    let t117 = fma(-t82, t91, t81 * t92);
-    let t118 = t82 * t101;
-    let t119 = dq1 * t100;
-    let t120 = t81 * t103;
-    let t121 = p.m2 * t115;
-    let t122 = p.m2 * t116;
-    let t123 = p.m2 * t117;
-    let t124 = p.m2 * fma(t93, t117, fma(t92, t116, t91 * t115));
-    let t125 = fma(-t28, t33, t29 * t32);
-    let t126 = fma(-t25, t32, t24 * t33);
-    let t127 = fma(-t24, t29, t25 * t28);
-    let t128 = fma(dq3, t24, t81);
-    let t129 = fma(dq3, t28, t82);
-    let t130 = fma(dq3, t32, dq1);
-    let t131 = fma(dq3, t125, t83);
-    let t132 = fma(dq3, t126, t84);
-    let t133 = dq3 * t127;
-    let t134 = fma(-t28, t130, t32 * t129);
-    let t135 = fma(-t32, t128, t24 * t130);
-    let t136 = fma(-t24, t129, t28 * t128);
-    let t137 = fma(-t28, t133, fma(t32, t132, fma(-t126, t130, t127 * t129)));
-    let t138 = fma(-t32, t131, fma(t24, t133, fma(-t127, t128, t125 * t130)));
-    let t139 = fma(-t24, t132, fma(t28, t131, fma(-t125, t129, t126 * t128)));
-    let t140 = fma(p.c3z, t24, fma(p.c3y, t23, fma(p.c3x, t22, t25)));
-    let t141 = fma(p.c3z, t28, fma(p.c3y, t27, fma(p.c3x, t26, t29)));
-    let t142 = fma(p.c3z, t32, fma(p.c3y, t31, fma(p.c3x, t30, t33)));
-    let t143 = fma(p.i3xz, t24, fma(p.i3xy, t23, p.i3xx * t22));
-    let t144 = fma(p.i3yz, t24, fma(p.i3yy, t23, p.i3xy * t22));
-    let t145 = fma(p.i3zz, t24, fma(p.i3yz, t23, p.i3xz * t22));
-    let t146 = fma(p.i3xz, t28, fma(p.i3xy, t27, p.i3xx * t26));
-    let t147 = fma(p.i3yz, t28, fma(p.i3yy, t27, p.i3xy * t26));
-    let t148 = fma(p.i3zz, t28, fma(p.i3yz, t27, p.i3xz * t26));
-    let t149 = fma(t24, t145, fma(t23, t144, t22 * t143));
-    let t150 = fma(t28, t145, fma(t27, t144, t26 * t143));
-    let t151 = fma(t32, t145, fma(t31, t144, t30 * t143));
-    let t152 = fma(t28, t148, fma(t27, t147, t26 * t146));
-    let t153 = fma(t32, t148, fma(t31, t147, t30 * t146));
+    let t115 = fma(-t84, t92, dq2 * t93);
+    let t116 = fma(-t83, t93, fma(t84, t91, t85));
+    let t117 = fma(-dq2, t91, t83 * t92);
+    let t118 = dq2 * t101;
+    let t119 = t84 * t100;
+    let t120 = t83 * t103;
+    let t121 = p.m3 * t115;
+    let t122 = p.m3 * t116;
+    let t123 = p.m3 * t117;
+    let t124 = p.m3 * fma(t93, t117, fma(t92, t116, t91 * t115));
+    let t125 = fma(-t30, t35, t31 * t34);
+    let t126 = fma(-t27, t34, t26 * t35);
+    let t127 = fma(-t26, t31, t27 * t30);
+    let t128 = fma(dq4, t26, t83);
+    let t129 = fma(dq4, t30, dq2);
+    let t130 = fma(dq4, t34, t84);
+    let t131 = dq4 * t125;
+    let t132 = fma(dq4, t126, t85);
+    let t133 = dq4 * t127;
+    let t134 = fma(-t30, t130, t34 * t129);
+    let t135 = fma(-t34, t128, t26 * t130);
+    let t136 = fma(-t26, t129, t30 * t128);
+    let t137 = fma(-t30, t133, fma(t34, t132, fma(-t126, t130, t127 * t129)));
+    let t138 = fma(-t34, t131, fma(t26, t133, fma(-t127, t128, t125 * t130)));
+    let t139 = fma(-t26, t132, fma(t30, t131, fma(-t125, t129, t126 * t128)));
+    let t140 = fma(p.c4z, t26, fma(p.c4y, t25, fma(p.c4x, t24, t27)));
+    let t141 = fma(p.c4z, t30, fma(p.c4y, t29, fma(p.c4x, t28, t31)));
+    let t142 = fma(p.c4z, t34, fma(p.c4y, t33, fma(p.c4x, t32, t35)));
+    let t143 = fma(p.i4xz, t26, fma(p.i4xy, t25, p.i4xx * t24));
+    let t144 = fma(p.i4yz, t26, fma(p.i4yy, t25, p.i4xy * t24));
+    let t145 = fma(p.i4zz, t26, fma(p.i4yz, t25, p.i4xz * t24));
+    let t146 = fma(p.i4xz, t30, fma(p.i4xy, t29, p.i4xx * t28));
+    let t147 = fma(p.i4yz, t30, fma(p.i4yy, t29, p.i4xy * t28));
+    let t148 = fma(p.i4zz, t30, fma(p.i4yz, t29, p.i4xz * t28));
+    let t149 = fma(t26, t145, fma(t25, t144, t24 * t143));
+    let t150 = fma(t30, t145, fma(t29, t144, t28 * t143));
+    let t151 = fma(t34, t145, fma(t33, t144, t32 * t143));
+    let t152 = fma(t30, t148, fma(t29, t147, t28 * t146));
+    let t153 = fma(t34, t148, fma(t33, t147, t32 * t146));
     let t154 = fma(
-        t32,
-        fma(p.i3zz, t32, fma(p.i3yz, t31, p.i3xz * t30)),
+        t34,
+        fma(p.i4zz, t34, fma(p.i4yz, t33, p.i4xz * t32)),
         fma(
-            t31,
-            fma(p.i3yz, t32, fma(p.i3yy, t31, p.i3xy * t30)),
-            t30 * fma(p.i3xz, t32, fma(p.i3xy, t31, p.i3xx * t30)),
+            t33,
+            fma(p.i4yz, t34, fma(p.i4yy, t33, p.i4xy * t32)),
+            t32 * fma(p.i4xz, t34, fma(p.i4xy, t33, p.i4xx * t32)),
         ),
     );
-    let t155 = p.m3 * t140;
-    let t156 = p.m3 * t141;
-    let t157 = p.m3 * t142;
-    let t158 = p.m3 * fma(t142, t142, fma(t141, t141, t140 * t140));
+    let t155 = p.m4 * t140;
+    let t156 = p.m4 * t141;
+    let t157 = p.m4 * t142;
+    let t158 = p.m4 * fma(t142, t142, fma(t141, t141, t140 * t140));
     let t159 = fma(-t140, t155, t149) + t158;
     let t160 = fma(-t141, t155, t150);
     let t161 = fma(-t142, t155, t151);
@@ -7559,52 +6587,52 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t168 = t129 * t151;
     let t169 = t130 * t150;
     let t170 = t128 * t153;
-    let t171 = p.m3 * t165;
-    let t172 = p.m3 * t166;
-    let t173 = p.m3 * t167;
-    let t174 = p.m3 * fma(t142, t167, fma(t141, t166, t140 * t165));
-    let t175 = fma(-t40, t45, t41 * t44);
-    let t176 = fma(-t37, t44, t36 * t45);
-    let t177 = fma(-t36, t41, t37 * t40);
-    let t178 = fma(dq4, t36, t128);
-    let t179 = fma(dq4, t40, t129);
-    let t180 = fma(dq4, t44, t130);
-    let t181 = fma(dq4, t175, t131);
-    let t182 = fma(dq4, t176, t132);
-    let t183 = fma(dq4, t177, t133);
-    let t184 = fma(-t40, t180, t44 * t179);
-    let t185 = fma(-t44, t178, t36 * t180);
-    let t186 = fma(-t36, t179, t40 * t178);
-    let t187 = fma(-t40, t183, fma(t44, t182, fma(-t176, t180, t177 * t179)));
-    let t188 = fma(-t44, t181, fma(t36, t183, fma(-t177, t178, t175 * t180)));
-    let t189 = fma(-t36, t182, fma(t40, t181, fma(-t175, t179, t176 * t178)));
-    let t190 = fma(p.c4z, t36, fma(p.c4y, t35, fma(p.c4x, t34, t37)));
-    let t191 = fma(p.c4z, t40, fma(p.c4y, t39, fma(p.c4x, t38, t41)));
-    let t192 = fma(p.c4z, t44, fma(p.c4y, t43, fma(p.c4x, t42, t45)));
-    let t193 = fma(p.i4xz, t36, fma(p.i4xy, t35, p.i4xx * t34));
-    let t194 = fma(p.i4yz, t36, fma(p.i4yy, t35, p.i4xy * t34));
-    let t195 = fma(p.i4zz, t36, fma(p.i4yz, t35, p.i4xz * t34));
-    let t196 = fma(p.i4xz, t40, fma(p.i4xy, t39, p.i4xx * t38));
-    let t197 = fma(p.i4yz, t40, fma(p.i4yy, t39, p.i4xy * t38));
-    let t198 = fma(p.i4zz, t40, fma(p.i4yz, t39, p.i4xz * t38));
-    let t199 = fma(t36, t195, fma(t35, t194, t34 * t193));
-    let t200 = fma(t40, t195, fma(t39, t194, t38 * t193));
-    let t201 = fma(t44, t195, fma(t43, t194, t42 * t193));
-    let t202 = fma(t40, t198, fma(t39, t197, t38 * t196));
-    let t203 = fma(t44, t198, fma(t43, t197, t42 * t196));
+    let t171 = p.m4 * t165;
+    let t172 = p.m4 * t166;
+    let t173 = p.m4 * t167;
+    let t174 = p.m4 * fma(t142, t167, fma(t141, t166, t140 * t165));
+    let t175 = fma(-t29, t44, t33 * t41);
+    let t176 = fma(-t33, t38, t25 * t44);
+    let t177 = fma(-t25, t41, t29 * t38);
+    let t178 = fma(dq5, t25, t128);
+    let t179 = fma(dq5, t29, t129);
+    let t180 = fma(dq5, t33, t130);
+    let t181 = fma(dq5, t175, t131);
+    let t182 = fma(dq5, t176, t132);
+    let t183 = fma(dq5, t177, t133);
+    let t184 = fma(-t29, t180, t33 * t179);
+    let t185 = fma(-t33, t178, t25 * t180);
+    let t186 = fma(-t25, t179, t29 * t178);
+    let t187 = fma(-t29, t183, fma(t33, t182, fma(-t176, t180, t177 * t179)));
+    let t188 = fma(-t33, t181, fma(t25, t183, fma(-t177, t178, t175 * t180)));
+    let t189 = fma(-t25, t182, fma(t29, t181, fma(-t175, t179, t176 * t178)));
+    let t190 = fma(p.c5z, t25, fma(p.c5y, t37, fma(p.c5x, t36, t38)));
+    let t191 = fma(p.c5z, t29, fma(p.c5y, t40, fma(p.c5x, t39, t41)));
+    let t192 = fma(p.c5z, t33, fma(p.c5y, t43, fma(p.c5x, t42, t44)));
+    let t193 = fma(p.i5xz, t25, fma(p.i5xy, t37, p.i5xx * t36));
+    let t194 = fma(p.i5yz, t25, fma(p.i5yy, t37, p.i5xy * t36));
+    let t195 = fma(p.i5zz, t25, fma(p.i5yz, t37, p.i5xz * t36));
+    let t196 = fma(p.i5xz, t29, fma(p.i5xy, t40, p.i5xx * t39));
+    let t197 = fma(p.i5yz, t29, fma(p.i5yy, t40, p.i5xy * t39));
+    let t198 = fma(p.i5zz, t29, fma(p.i5yz, t40, p.i5xz * t39));
+    let t199 = fma(t25, t195, fma(t37, t194, t36 * t193));
+    let t200 = fma(t29, t195, fma(t40, t194, t39 * t193));
+    let t201 = fma(t33, t195, fma(t43, t194, t42 * t193));
+    let t202 = fma(t29, t198, fma(t40, t197, t39 * t196));
+    let t203 = fma(t33, t198, fma(t43, t197, t42 * t196));
     let t204 = fma(
-        t44,
-        fma(p.i4zz, t44, fma(p.i4yz, t43, p.i4xz * t42)),
+        t33,
+        fma(p.i5zz, t33, fma(p.i5yz, t43, p.i5xz * t42)),
         fma(
             t43,
-            fma(p.i4yz, t44, fma(p.i4yy, t43, p.i4xy * t42)),
-            t42 * fma(p.i4xz, t44, fma(p.i4xy, t43, p.i4xx * t42)),
+            fma(p.i5yz, t33, fma(p.i5yy, t43, p.i5xy * t42)),
+            t42 * fma(p.i5xz, t33, fma(p.i5xy, t43, p.i5xx * t42)),
         ),
     );
-    let t205 = p.m4 * t190;
-    let t206 = p.m4 * t191;
-    let t207 = p.m4 * t192;
-    let t208 = p.m4 * fma(t192, t192, fma(t191, t191, t190 * t190));
+    let t205 = p.m5 * t190;
+    let t206 = p.m5 * t191;
+    let t207 = p.m5 * t192;
+    let t208 = p.m5 * fma(t192, t192, fma(t191, t191, t190 * t190));
     let t209 = fma(-t190, t205, t199) + t208;
     let t210 = fma(-t191, t205, t200);
     let t211 = fma(-t192, t205, t201);
@@ -7617,52 +6645,52 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t218 = t179 * t201;
     let t219 = t180 * t200;
     let t220 = t178 * t203;
-    let t221 = p.m4 * t215;
-    let t222 = p.m4 * t216;
-    let t223 = p.m4 * t217;
-    let t224 = p.m4 * fma(t192, t217, fma(t191, t216, t190 * t215));
-    let t225 = fma(-t39, t54, t43 * t51);
-    let t226 = fma(-t43, t48, t35 * t54);
-    let t227 = fma(-t35, t51, t39 * t48);
-    let t228 = fma(dq5, t35, t178);
-    let t229 = fma(dq5, t39, t179);
-    let t230 = fma(dq5, t43, t180);
-    let t231 = fma(dq5, t225, t181);
-    let t232 = fma(dq5, t226, t182);
-    let t233 = fma(dq5, t227, t183);
-    let t234 = fma(-t39, t230, t43 * t229);
-    let t235 = fma(-t43, t228, t35 * t230);
-    let t236 = fma(-t35, t229, t39 * t228);
-    let t237 = fma(-t39, t233, fma(t43, t232, fma(-t226, t230, t227 * t229)));
-    let t238 = fma(-t43, t231, fma(t35, t233, fma(-t227, t228, t225 * t230)));
-    let t239 = fma(-t35, t232, fma(t39, t231, fma(-t225, t229, t226 * t228)));
-    let t240 = fma(p.c5z, t35, fma(p.c5y, t47, fma(p.c5x, t46, t48)));
-    let t241 = fma(p.c5z, t39, fma(p.c5y, t50, fma(p.c5x, t49, t51)));
-    let t242 = fma(p.c5z, t43, fma(p.c5y, t53, fma(p.c5x, t52, t54)));
-    let t243 = fma(p.i5xz, t35, fma(p.i5xy, t47, p.i5xx * t46));
-    let t244 = fma(p.i5yz, t35, fma(p.i5yy, t47, p.i5xy * t46));
-    let t245 = fma(p.i5zz, t35, fma(p.i5yz, t47, p.i5xz * t46));
-    let t246 = fma(p.i5xz, t39, fma(p.i5xy, t50, p.i5xx * t49));
-    let t247 = fma(p.i5yz, t39, fma(p.i5yy, t50, p.i5xy * t49));
-    let t248 = fma(p.i5zz, t39, fma(p.i5yz, t50, p.i5xz * t49));
-    let t249 = fma(t35, t245, fma(t47, t244, t46 * t243));
-    let t250 = fma(t39, t245, fma(t50, t244, t49 * t243));
-    let t251 = fma(t43, t245, fma(t53, t244, t52 * t243));
-    let t252 = fma(t39, t248, fma(t50, t247, t49 * t246));
-    let t253 = fma(t43, t248, fma(t53, t247, t52 * t246));
+    let t221 = p.m5 * t215;
+    let t222 = p.m5 * t216;
+    let t223 = p.m5 * t217;
+    let t224 = p.m5 * fma(t192, t217, fma(t191, t216, t190 * t215));
+    let t225 = fma(-t44, t50, t41 * t53);
+    let t226 = fma(-t38, t53, t44 * t47);
+    let t227 = fma(-t41, t47, t38 * t50);
+    let t228 = fma(dq6, t47, t178);
+    let t229 = fma(dq6, t50, t179);
+    let t230 = fma(dq6, t53, t180);
+    let t231 = fma(dq6, t225, t181);
+    let t232 = fma(dq6, t226, t182);
+    let t233 = fma(dq6, t227, t183);
+    let t234 = fma(-t50, t230, t53 * t229);
+    let t235 = fma(-t53, t228, t47 * t230);
+    let t236 = fma(-t47, t229, t50 * t228);
+    let t237 = fma(-t50, t233, fma(t53, t232, fma(-t226, t230, t227 * t229)));
+    let t238 = fma(-t53, t231, fma(t47, t233, fma(-t227, t228, t225 * t230)));
+    let t239 = fma(-t47, t232, fma(t50, t231, fma(-t225, t229, t226 * t228)));
+    let t240 = fma(p.c6z, t47, fma(p.c6y, t46, fma(p.c6x, t45, t38)));
+    let t241 = fma(p.c6z, t50, fma(p.c6y, t49, fma(p.c6x, t48, t41)));
+    let t242 = fma(p.c6z, t53, fma(p.c6y, t52, fma(p.c6x, t51, t44)));
+    let t243 = fma(p.i6xz, t47, fma(p.i6xy, t46, p.i6xx * t45));
+    let t244 = fma(p.i6yz, t47, fma(p.i6yy, t46, p.i6xy * t45));
+    let t245 = fma(p.i6zz, t47, fma(p.i6yz, t46, p.i6xz * t45));
+    let t246 = fma(p.i6xz, t50, fma(p.i6xy, t49, p.i6xx * t48));
+    let t247 = fma(p.i6yz, t50, fma(p.i6yy, t49, p.i6xy * t48));
+    let t248 = fma(p.i6zz, t50, fma(p.i6yz, t49, p.i6xz * t48));
+    let t249 = fma(t47, t245, fma(t46, t244, t45 * t243));
+    let t250 = fma(t50, t245, fma(t49, t244, t48 * t243));
+    let t251 = fma(t53, t245, fma(t52, t244, t51 * t243));
+    let t252 = fma(t50, t248, fma(t49, t247, t48 * t246));
+    let t253 = fma(t53, t248, fma(t52, t247, t51 * t246));
     let t254 = fma(
-        t43,
-        fma(p.i5zz, t43, fma(p.i5yz, t53, p.i5xz * t52)),
+        t53,
+        fma(p.i6zz, t53, fma(p.i6yz, t52, p.i6xz * t51)),
         fma(
-            t53,
-            fma(p.i5yz, t43, fma(p.i5yy, t53, p.i5xy * t52)),
-            t52 * fma(p.i5xz, t43, fma(p.i5xy, t53, p.i5xx * t52)),
+            t52,
+            fma(p.i6yz, t53, fma(p.i6yy, t52, p.i6xy * t51)),
+            t51 * fma(p.i6xz, t53, fma(p.i6xy, t52, p.i6xx * t51)),
         ),
     );
-    let t255 = p.m5 * t240;
-    let t256 = p.m5 * t241;
-    let t257 = p.m5 * t242;
-    let t258 = p.m5 * fma(t242, t242, fma(t241, t241, t240 * t240));
+    let t255 = p.m6 * t240;
+    let t256 = p.m6 * t241;
+    let t257 = p.m6 * t242;
+    let t258 = p.m6 * fma(t242, t242, fma(t241, t241, t240 * t240));
     let t259 = fma(-t240, t255, t249) + t258;
     let t260 = fma(-t241, t255, t250);
     let t261 = fma(-t242, t255, t251);
@@ -7675,52 +6703,52 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t268 = t229 * t251;
     let t269 = t230 * t250;
     let t270 = t228 * t253;
-    let t271 = p.m5 * t265;
-    let t272 = p.m5 * t266;
-    let t273 = p.m5 * t267;
-    let t274 = p.m5 * fma(t242, t267, fma(t241, t266, t240 * t265));
-    let t275 = fma(-t54, t60, t51 * t63);
-    let t276 = fma(-t48, t63, t54 * t57);
-    let t277 = fma(-t51, t57, t48 * t60);
-    let t278 = fma(dq6, t57, t228);
-    let t279 = fma(dq6, t60, t229);
-    let t280 = fma(dq6, t63, t230);
-    let t281 = fma(dq6, t275, t231);
-    let t282 = fma(dq6, t276, t232);
-    let t283 = fma(dq6, t277, t233);
-    let t284 = fma(-t60, t280, t63 * t279);
-    let t285 = fma(-t63, t278, t57 * t280);
-    let t286 = fma(-t57, t279, t60 * t278);
-    let t287 = fma(-t60, t283, fma(t63, t282, fma(-t276, t280, t277 * t279)));
-    let t288 = fma(-t63, t281, fma(t57, t283, fma(-t277, t278, t275 * t280)));
-    let t289 = fma(-t57, t282, fma(t60, t281, fma(-t275, t279, t276 * t278)));
-    let t290 = fma(p.c6z, t57, fma(p.c6y, t56, fma(p.c6x, t55, t48)));
-    let t291 = fma(p.c6z, t60, fma(p.c6y, t59, fma(p.c6x, t58, t51)));
-    let t292 = fma(p.c6z, t63, fma(p.c6y, t62, fma(p.c6x, t61, t54)));
-    let t293 = fma(p.i6xz, t57, fma(p.i6xy, t56, p.i6xx * t55));
-    let t294 = fma(p.i6yz, t57, fma(p.i6yy, t56, p.i6xy * t55));
-    let t295 = fma(p.i6zz, t57, fma(p.i6yz, t56, p.i6xz * t55));
-    let t296 = fma(p.i6xz, t60, fma(p.i6xy, t59, p.i6xx * t58));
-    let t297 = fma(p.i6yz, t60, fma(p.i6yy, t59, p.i6xy * t58));
-    let t298 = fma(p.i6zz, t60, fma(p.i6yz, t59, p.i6xz * t58));
-    let t299 = fma(t57, t295, fma(t56, t294, t55 * t293));
+    let t271 = p.m6 * t265;
+    let t272 = p.m6 * t266;
+    let t273 = p.m6 * t267;
+    let t274 = p.m6 * fma(t242, t267, fma(t241, t266, t240 * t265));
+    let t275 = fma(-t60, t65, t61 * t64);
+    let t276 = fma(-t57, t64, t56 * t65);
+    let t277 = fma(-t56, t61, t57 * t60);
+    let t278 = fma(dq7, t56, t228);
+    let t279 = fma(dq7, t60, t229);
+    let t280 = fma(dq7, t64, t230);
+    let t281 = fma(dq7, t275, t231);
+    let t282 = fma(dq7, t276, t232);
+    let t283 = fma(dq7, t277, t233);
+    let t284 = fma(-t60, t280, t64 * t279);
+    let t285 = fma(-t64, t278, t56 * t280);
+    let t286 = fma(-t56, t279, t60 * t278);
+    let t287 = fma(-t60, t283, fma(t64, t282, fma(-t276, t280, t277 * t279)));
+    let t288 = fma(-t64, t281, fma(t56, t283, fma(-t277, t278, t275 * t280)));
+    let t289 = fma(-t56, t282, fma(t60, t281, fma(-t275, t279, t276 * t278)));
+    let t290 = fma(p.c7z, t56, fma(p.c7y, t55, fma(p.c7x, t54, t57)));
+    let t291 = fma(p.c7z, t60, fma(p.c7y, t59, fma(p.c7x, t58, t61)));
+    let t292 = fma(p.c7z, t64, fma(p.c7y, t63, fma(p.c7x, t62, t65)));
+    let t293 = fma(p.i7xz, t56, fma(p.i7xy, t55, p.i7xx * t54));
+    let t294 = fma(p.i7yz, t56, fma(p.i7yy, t55, p.i7xy * t54));
+    let t295 = fma(p.i7zz, t56, fma(p.i7yz, t55, p.i7xz * t54));
+    let t296 = fma(p.i7xz, t60, fma(p.i7xy, t59, p.i7xx * t58));
+    let t297 = fma(p.i7yz, t60, fma(p.i7yy, t59, p.i7xy * t58));
+    let t298 = fma(p.i7zz, t60, fma(p.i7yz, t59, p.i7xz * t58));
+    let t299 = fma(t56, t295, fma(t55, t294, t54 * t293));
     let t300 = fma(t60, t295, fma(t59, t294, t58 * t293));
-    let t301 = fma(t63, t295, fma(t62, t294, t61 * t293));
+    let t301 = fma(t64, t295, fma(t63, t294, t62 * t293));
     let t302 = fma(t60, t298, fma(t59, t297, t58 * t296));
-    let t303 = fma(t63, t298, fma(t62, t297, t61 * t296));
+    let t303 = fma(t64, t298, fma(t63, t297, t62 * t296));
     let t304 = fma(
-        t63,
-        fma(p.i6zz, t63, fma(p.i6yz, t62, p.i6xz * t61)),
+        t64,
+        fma(p.i7zz, t64, fma(p.i7yz, t63, p.i7xz * t62)),
         fma(
-            t62,
-            fma(p.i6yz, t63, fma(p.i6yy, t62, p.i6xy * t61)),
-            t61 * fma(p.i6xz, t63, fma(p.i6xy, t62, p.i6xx * t61)),
+            t63,
+            fma(p.i7yz, t64, fma(p.i7yy, t63, p.i7xy * t62)),
+            t62 * fma(p.i7xz, t64, fma(p.i7xy, t63, p.i7xx * t62)),
         ),
     );
-    let t305 = p.m6 * t290;
-    let t306 = p.m6 * t291;
-    let t307 = p.m6 * t292;
-    let t308 = p.m6 * fma(t292, t292, fma(t291, t291, t290 * t290));
+    let t305 = p.m7 * t290;
+    let t306 = p.m7 * t291;
+    let t307 = p.m7 * t292;
+    let t308 = p.m7 * fma(t292, t292, fma(t291, t291, t290 * t290));
     let t309 = fma(-t290, t305, t299) + t308;
     let t310 = fma(-t291, t305, t300);
     let t311 = fma(-t292, t305, t301);
@@ -7733,2361 +6761,2053 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t318 = t279 * t301;
     let t319 = t280 * t300;
     let t320 = t278 * t303;
-    let t321 = p.m6 * t315;
-    let t322 = p.m6 * t316;
-    let t323 = p.m6 * t317;
-    let t324 = p.m6 * fma(t292, t317, fma(t291, t316, t290 * t315));
-    let t325 = fma(-t70, t75, t71 * t74);
-    let t326 = fma(-t67, t74, t66 * t75);
-    let t327 = fma(-t66, t71, t67 * t70);
-    let t328 = fma(dq7, t66, t278);
-    let t329 = fma(dq7, t70, t279);
-    let t330 = fma(dq7, t74, t280);
-    let t331 = fma(dq7, t325, t281);
-    let t332 = fma(dq7, t326, t282);
-    let t333 = fma(dq7, t327, t283);
-    let t334 = fma(-t70, t330, t74 * t329);
-    let t335 = fma(-t74, t328, t66 * t330);
-    let t336 = fma(-t66, t329, t70 * t328);
-    let t337 = fma(-t70, t333, fma(t74, t332, fma(-t326, t330, t327 * t329)));
-    let t338 = fma(-t74, t331, fma(t66, t333, fma(-t327, t328, t325 * t330)));
-    let t339 = fma(-t66, t332, fma(t70, t331, fma(-t325, t329, t326 * t328)));
-    let t340 = fma(p.c7z, t66, fma(p.c7y, t65, fma(p.c7x, t64, t67)));
-    let t341 = fma(p.c7z, t70, fma(p.c7y, t69, fma(p.c7x, t68, t71)));
-    let t342 = fma(p.c7z, t74, fma(p.c7y, t73, fma(p.c7x, t72, t75)));
-    let t343 = fma(p.i7xz, t66, fma(p.i7xy, t65, p.i7xx * t64));
-    let t344 = fma(p.i7yz, t66, fma(p.i7yy, t65, p.i7xy * t64));
-    let t345 = fma(p.i7zz, t66, fma(p.i7yz, t65, p.i7xz * t64));
-    let t346 = fma(p.i7xz, t70, fma(p.i7xy, t69, p.i7xx * t68));
-    let t347 = fma(p.i7yz, t70, fma(p.i7yy, t69, p.i7xy * t68));
-    let t348 = fma(p.i7zz, t70, fma(p.i7yz, t69, p.i7xz * t68));
-    let t349 = fma(t66, t345, fma(t65, t344, t64 * t343));
-    let t350 = fma(t70, t345, fma(t69, t344, t68 * t343));
-    let t351 = fma(t74, t345, fma(t73, t344, t72 * t343));
-    let t352 = fma(t70, t348, fma(t69, t347, t68 * t346));
-    let t353 = fma(t74, t348, fma(t73, t347, t72 * t346));
-    let t354 = fma(
-        t74,
-        fma(p.i7zz, t74, fma(p.i7yz, t73, p.i7xz * t72)),
-        fma(
-            t73,
-            fma(p.i7yz, t74, fma(p.i7yy, t73, p.i7xy * t72)),
-            t72 * fma(p.i7xz, t74, fma(p.i7xy, t73, p.i7xx * t72)),
-        ),
-    );
-    let t355 = p.m7 * t340;
-    let t356 = p.m7 * t341;
-    let t357 = p.m7 * t342;
-    let t358 = p.m7 * fma(t342, t342, fma(t341, t341, t340 * t340));
-    let t359 = fma(-t340, t355, t349) + t358;
-    let t360 = fma(-t341, t355, t350);
-    let t361 = fma(-t342, t355, t351);
-    let t362 = fma(-t341, t356, t352 + t358);
-    let t363 = fma(-t342, t356, t353);
-    let t364 = fma(-t342, t357, t354 + t358);
-    let t365 = fma(-t330, t341, fma(t329, t342, t331));
-    let t366 = fma(-t328, t342, fma(t330, t340, t332));
-    let t367 = fma(-t329, t340, fma(t328, t341, t333));
-    let t368 = t329 * t351;
-    let t369 = t330 * t350;
-    let t370 = t328 * t353;
-    let t371 = p.m7 * t365;
-    let t372 = p.m7 * t366;
-    let t373 = p.m7 * t367;
-    let t374 = p.m7 * fma(t342, t367, fma(t341, t366, t340 * t365));
-    let t375 = fma(-2.0 * t340, t371, fma(2.0, t374, fma(-2.0, t369, 2.0 * t368)));
-    let t0_f = fma(-t330, t352, fma(t329, t353, fma(-t328, t351, t330 * t349)));
-    let t376 = fma(-t340, t372, fma(-t341, t371, t0_f));
-    let t1_f = fma(-t330, t353, fma(t329, t354, fma(-t329, t349, t328 * t350)));
-    let t377 = fma(-t340, t373, fma(-t342, t371, t1_f));
-    let t378 = fma(-2.0 * t341, t372, fma(2.0, t374, fma(-2.0, t370, 2.0 * t369)));
-    let t2_f = fma(-t328, t354, fma(t330, t351, fma(-t329, t350, t328 * t352)));
-    let t379 = fma(-t341, t373, fma(-t342, t372, t2_f));
-    let t380 = fma(-2.0 * t342, t373, fma(2.0, t374, fma(-2.0, t368, 2.0 * t370)));
-    let t3_f = fma(t333, t356, fma(t330, t361, fma(t329, t360, t328 * t359)));
-    let t381 = fma(-t332, t357, t3_f);
-    let t4_f = fma(t331, t357, fma(t330, t363, fma(t329, t362, t328 * t360)));
-    let t382 = fma(-t333, t355, t4_f);
-    let t5_f = fma(t332, t355, fma(t330, t364, fma(t329, t363, t328 * t361)));
-    let t383 = fma(-t331, t356, t5_f);
-    let t384 = fma(t329, t357, fma(-t330, t356, p.m7 * t331));
-    let t385 = fma(t330, t355, fma(-t328, t357, p.m7 * t332));
-    let t386 = fma(t328, t356, fma(-t329, t355, p.m7 * t333));
-    let t6_f = fma(t327, t356, fma(t74, t361, fma(t70, t360, t66 * t359)));
-    let t387 = fma(-t326, t357, t6_f);
-    let t7_f = fma(t325, t357, fma(t74, t363, fma(t70, t362, t66 * t360)));
-    let t388 = fma(-t327, t355, t7_f);
-    let t8_f = fma(t326, t355, fma(t74, t364, fma(t70, t363, t66 * t361)));
-    let t389 = fma(-t325, t356, t8_f);
-    let t390 = fma(t70, t357, fma(-t74, t356, p.m7 * t325));
-    let t391 = fma(t74, t355, fma(-t66, t357, p.m7 * t326));
-    let t392 = fma(t66, t356, fma(-t70, t355, p.m7 * t327));
-    let t393 = t66 * t375;
-    let t394 = t70 * t376;
-    let t395 = t74 * t377;
-    let t396 = t66 * t376;
-    let t397 = t70 * t378;
-    let t398 = t74 * t379;
-    let t399 = t66 * t377;
-    let t400 = t70 * t379;
-    let t401 = t74 * t380;
-    let t402 = t327 * t372;
-    let t403 = t326 * t373;
-    let t404 = t325 * t373;
-    let t405 = t327 * t371;
-    let t406 = t326 * t371;
-    let t407 = t325 * t372;
-    let t408 = t74 * t372;
-    let t409 = t70 * t373;
-    let t410 = t66 * t373;
-    let t411 = t74 * t371;
-    let t412 = t70 * t371;
-    let t413 = t66 * t372;
-    let t414 = t70 * t383;
-    let t415 = t74 * t382;
-    let t416 = t74 * t381;
-    let t417 = t66 * t383;
-    let t418 = t66 * t382;
-    let t419 = t70 * t381;
-    let t420 = t326 * t386;
-    let t421 = t327 * t385;
-    let t422 = t327 * t384;
-    let t423 = t325 * t386;
-    let t424 = t325 * t385;
-    let t425 = t326 * t384;
-    let t426 = t70 * t386;
-    let t427 = t74 * t385;
-    let t428 = t74 * t384;
-    let t429 = t66 * t386;
-    let t430 = t66 * t385;
-    let t431 = t70 * t384;
-    let t9_f = fma(t339, t356, fma(t336, t361, fma(t335, t360, t334 * t359)));
-    let t10_f = fma(0.5, t394, fma(0.5, t393, fma(-t338, t357, t9_f)));
-    let t11_f = fma(-0.5, t403, fma(0.5, t402, fma(0.5, t395, t10_f)));
-    let t12_f = fma(0.5, t420, fma(-0.5, t415, fma(0.5, t414, t11_f)));
-    let t432 = fma(-0.5, t421, t12_f);
-    let t13_f = fma(t337, t357, fma(t336, t363, fma(t335, t362, t334 * t360)));
-    let t14_f = fma(0.5, t397, fma(0.5, t396, fma(-t339, t355, t13_f)));
-    let t15_f = fma(-0.5, t405, fma(0.5, t404, fma(0.5, t398, t14_f)));
-    let t16_f = fma(0.5, t422, fma(-0.5, t417, fma(0.5, t416, t15_f)));
-    let t433 = fma(-0.5, t423, t16_f);
-    let t17_f = fma(t338, t355, fma(t336, t364, fma(t335, t363, t334 * t361)));
-    let t18_f = fma(0.5, t400, fma(0.5, t399, fma(-t337, t356, t17_f)));
-    let t19_f = fma(-0.5, t407, fma(0.5, t406, fma(0.5, t401, t18_f)));
-    let t20_f = fma(0.5, t424, fma(-0.5, t419, fma(0.5, t418, t19_f)));
-    let t434 = fma(-0.5, t425, t20_f);
-    let t21_f = fma(-0.5, t408, fma(t335, t357, fma(-t336, t356, p.m7 * t337)));
-    let t435 = fma(-0.5, t427, fma(0.5, t426, fma(0.5, t409, t21_f)));
-    let t22_f = fma(-0.5, t410, fma(t336, t355, fma(-t334, t357, p.m7 * t338)));
-    let t436 = fma(-0.5, t429, fma(0.5, t428, fma(0.5, t411, t22_f)));
-    let t23_f = fma(-0.5, t412, fma(t334, t356, fma(-t335, t355, p.m7 * t339)));
-    let t437 = fma(-0.5, t431, fma(0.5, t430, fma(0.5, t413, t23_f)));
-    let t24_f = fma(0.5, t402, fma(0.5, t395, fma(0.5, t394, 0.5 * t393)));
-    let t25_f = fma(0.5, t415, fma(-0.5, t414, fma(-0.5, t403, t24_f)));
-    let t438 = fma(0.5, t421, fma(-0.5, t420, t25_f));
-    let t26_f = fma(0.5, t404, fma(0.5, t398, fma(0.5, t397, 0.5 * t396)));
-    let t27_f = fma(0.5, t417, fma(-0.5, t416, fma(-0.5, t405, t26_f)));
-    let t439 = fma(0.5, t423, fma(-0.5, t422, t27_f));
-    let t28_f = fma(0.5, t406, fma(0.5, t401, fma(0.5, t400, 0.5 * t399)));
-    let t29_f = fma(0.5, t419, fma(-0.5, t418, fma(-0.5, t407, t28_f)));
-    let t440 = fma(0.5, t425, fma(-0.5, t424, t29_f));
-    let t441 = fma(0.5, t427, fma(-0.5, t426, fma(-0.5, t408, 0.5 * t409)));
-    let t442 = fma(0.5, t429, fma(-0.5, t428, fma(-0.5, t410, 0.5 * t411)));
-    let t443 = fma(0.5, t431, fma(-0.5, t430, fma(-0.5, t412, 0.5 * t413)));
-    let t444 = p.m6 + p.m7;
-    let t445 = t305 + t355;
-    let t446 = t306 + t356;
-    let t447 = t307 + t357;
-    let t448 = t309 + t359;
-    let t449 = t310 + t360;
-    let t450 = t311 + t361;
-    let t451 = t312 + t362;
-    let t452 = t313 + t363;
-    let t453 = t314 + t364;
-    let t454 = t321 + t371;
-    let t455 = t322 + t372;
-    let t456 = t323 + t373;
-    let t457 = fma(-2.0 * t290, t321, fma(2.0, t324, fma(-2.0, t319, 2.0 * t318)))
-        + t375;
-    let t30_f = fma(-t280, t302, fma(t279, t303, fma(-t278, t301, t280 * t299)));
-    let t458 = fma(-t290, t322, fma(-t291, t321, t30_f)) + t376;
-    let t31_f = fma(-t280, t303, fma(t279, t304, fma(-t279, t299, t278 * t300)));
-    let t459 = fma(-t290, t323, fma(-t292, t321, t31_f)) + t377;
-    let t460 = fma(-2.0 * t291, t322, fma(2.0, t324, fma(-2.0, t320, 2.0 * t319)))
-        + t378;
-    let t32_f = fma(-t278, t304, fma(t280, t301, fma(-t279, t300, t278 * t302)));
-    let t461 = fma(-t291, t323, fma(-t292, t322, t32_f)) + t379;
-    let t462 = fma(-2.0 * t292, t323, fma(2.0, t324, fma(-2.0, t318, 2.0 * t320)))
-        + t380;
-    let t33_f = fma(t283, t306, fma(t280, t311, fma(t279, t310, t278 * t309)));
-    let t463 = fma(-t282, t307, t33_f) + t381;
-    let t34_f = fma(t281, t307, fma(t280, t313, fma(t279, t312, t278 * t310)));
-    let t464 = fma(-t283, t305, t34_f) + t382;
-    let t35_f = fma(t282, t305, fma(t280, t314, fma(t279, t313, t278 * t311)));
-    let t465 = fma(-t281, t306, t35_f) + t383;
-    let t466 = fma(t279, t307, fma(-t280, t306, p.m6 * t281)) + t384;
-    let t467 = fma(t280, t305, fma(-t278, t307, p.m6 * t282)) + t385;
-    let t468 = fma(t278, t306, fma(-t279, t305, p.m6 * t283)) + t386;
-    let t36_f = fma(t277, t446, fma(t63, t450, fma(t60, t449, t57 * t448)));
-    let t469 = fma(-t276, t447, t36_f);
-    let t37_f = fma(t275, t447, fma(t63, t452, fma(t60, t451, t57 * t449)));
-    let t470 = fma(-t277, t445, t37_f);
-    let t38_f = fma(t276, t445, fma(t63, t453, fma(t60, t452, t57 * t450)));
-    let t471 = fma(-t275, t446, t38_f);
-    let t472 = fma(t60, t447, fma(-t63, t446, t275 * t444));
-    let t473 = fma(t63, t445, fma(-t57, t447, t276 * t444));
-    let t474 = fma(t57, t446, fma(-t60, t445, t277 * t444));
-    let t475 = t57 * t457;
-    let t476 = t60 * t458;
-    let t477 = t63 * t459;
-    let t478 = t57 * t458;
-    let t479 = t60 * t460;
-    let t480 = t63 * t461;
-    let t481 = t57 * t459;
-    let t482 = t60 * t461;
-    let t483 = t63 * t462;
-    let t484 = t277 * t455;
-    let t485 = t276 * t456;
-    let t486 = t275 * t456;
-    let t487 = t277 * t454;
-    let t488 = t276 * t454;
-    let t489 = t275 * t455;
-    let t490 = t63 * t455;
-    let t491 = t60 * t456;
-    let t492 = t57 * t456;
-    let t493 = t63 * t454;
-    let t494 = t60 * t454;
-    let t495 = t57 * t455;
-    let t496 = t60 * t465;
-    let t497 = t63 * t464;
-    let t498 = t63 * t463;
-    let t499 = t57 * t465;
-    let t500 = t57 * t464;
-    let t501 = t60 * t463;
-    let t502 = t276 * t468;
-    let t503 = t277 * t467;
-    let t504 = t277 * t466;
-    let t505 = t275 * t468;
-    let t506 = t275 * t467;
-    let t507 = t276 * t466;
-    let t508 = t60 * t468;
-    let t509 = t63 * t467;
-    let t510 = t63 * t466;
-    let t511 = t57 * t468;
-    let t512 = t57 * t467;
-    let t513 = t60 * t466;
-    let t39_f = fma(t289, t446, fma(t286, t450, fma(t285, t449, t284 * t448)));
-    let t40_f = fma(0.5, t476, fma(0.5, t475, fma(-t288, t447, t39_f)));
-    let t41_f = fma(-0.5, t485, fma(0.5, t484, fma(0.5, t477, t40_f)));
-    let t42_f = fma(0.5, t502, fma(-0.5, t497, fma(0.5, t496, t41_f)));
-    let t514 = fma(-0.5, t503, t42_f);
-    let t43_f = fma(t287, t447, fma(t286, t452, fma(t285, t451, t284 * t449)));
-    let t44_f = fma(0.5, t479, fma(0.5, t478, fma(-t289, t445, t43_f)));
-    let t45_f = fma(-0.5, t487, fma(0.5, t486, fma(0.5, t480, t44_f)));
-    let t46_f = fma(0.5, t504, fma(-0.5, t499, fma(0.5, t498, t45_f)));
-    let t515 = fma(-0.5, t505, t46_f);
-    let t47_f = fma(t288, t445, fma(t286, t453, fma(t285, t452, t284 * t450)));
-    let t48_f = fma(0.5, t482, fma(0.5, t481, fma(-t287, t446, t47_f)));
-    let t49_f = fma(-0.5, t489, fma(0.5, t488, fma(0.5, t483, t48_f)));
-    let t50_f = fma(0.5, t506, fma(-0.5, t501, fma(0.5, t500, t49_f)));
-    let t516 = fma(-0.5, t507, t50_f);
-    let t51_f = fma(-0.5, t490, fma(t285, t447, fma(-t286, t446, t287 * t444)));
-    let t517 = fma(-0.5, t509, fma(0.5, t508, fma(0.5, t491, t51_f)));
-    let t52_f = fma(-0.5, t492, fma(t286, t445, fma(-t284, t447, t288 * t444)));
-    let t518 = fma(-0.5, t511, fma(0.5, t510, fma(0.5, t493, t52_f)));
-    let t53_f = fma(-0.5, t494, fma(t284, t446, fma(-t285, t445, t289 * t444)));
-    let t519 = fma(-0.5, t513, fma(0.5, t512, fma(0.5, t495, t53_f)));
-    let t54_f = fma(0.5, t484, fma(0.5, t477, fma(0.5, t476, 0.5 * t475)));
-    let t55_f = fma(0.5, t497, fma(-0.5, t496, fma(-0.5, t485, t54_f)));
-    let t520 = fma(0.5, t503, fma(-0.5, t502, t55_f));
-    let t56_f = fma(0.5, t486, fma(0.5, t480, fma(0.5, t479, 0.5 * t478)));
-    let t57_f = fma(0.5, t499, fma(-0.5, t498, fma(-0.5, t487, t56_f)));
-    let t521 = fma(0.5, t505, fma(-0.5, t504, t57_f));
-    let t58_f = fma(0.5, t488, fma(0.5, t483, fma(0.5, t482, 0.5 * t481)));
-    let t59_f = fma(0.5, t501, fma(-0.5, t500, fma(-0.5, t489, t58_f)));
-    let t522 = fma(0.5, t507, fma(-0.5, t506, t59_f));
-    let t523 = fma(0.5, t509, fma(-0.5, t508, fma(-0.5, t490, 0.5 * t491)));
-    let t524 = fma(0.5, t511, fma(-0.5, t510, fma(-0.5, t492, 0.5 * t493)));
-    let t525 = fma(0.5, t513, fma(-0.5, t512, fma(-0.5, t494, 0.5 * t495)));
-    let t526 = p.m5 + t444;
-    let t527 = t255 + t445;
-    let t528 = t256 + t446;
-    let t529 = t257 + t447;
-    let t530 = t259 + t448;
-    let t531 = t260 + t449;
-    let t532 = t261 + t450;
-    let t533 = t262 + t451;
-    let t534 = t263 + t452;
-    let t535 = t264 + t453;
-    let t536 = t271 + t454;
-    let t537 = t272 + t455;
-    let t538 = t273 + t456;
-    let t539 = fma(-2.0 * t240, t271, fma(2.0, t274, fma(-2.0, t269, 2.0 * t268)))
-        + t457;
-    let t60_f = fma(-t230, t252, fma(t229, t253, fma(-t228, t251, t230 * t249)));
-    let t540 = fma(-t240, t272, fma(-t241, t271, t60_f)) + t458;
-    let t61_f = fma(-t230, t253, fma(t229, t254, fma(-t229, t249, t228 * t250)));
-    let t541 = fma(-t240, t273, fma(-t242, t271, t61_f)) + t459;
-    let t542 = fma(-2.0 * t241, t272, fma(2.0, t274, fma(-2.0, t270, 2.0 * t269)))
-        + t460;
-    let t62_f = fma(-t228, t254, fma(t230, t251, fma(-t229, t250, t228 * t252)));
-    let t543 = fma(-t241, t273, fma(-t242, t272, t62_f)) + t461;
-    let t544 = fma(-2.0 * t242, t273, fma(2.0, t274, fma(-2.0, t268, 2.0 * t270)))
-        + t462;
-    let t63_f = fma(t233, t256, fma(t230, t261, fma(t229, t260, t228 * t259)));
-    let t545 = fma(-t232, t257, t63_f) + t463;
-    let t64_f = fma(t231, t257, fma(t230, t263, fma(t229, t262, t228 * t260)));
-    let t546 = fma(-t233, t255, t64_f) + t464;
-    let t65_f = fma(t232, t255, fma(t230, t264, fma(t229, t263, t228 * t261)));
-    let t547 = fma(-t231, t256, t65_f) + t465;
-    let t548 = fma(t229, t257, fma(-t230, t256, p.m5 * t231)) + t466;
-    let t549 = fma(t230, t255, fma(-t228, t257, p.m5 * t232)) + t467;
-    let t550 = fma(t228, t256, fma(-t229, t255, p.m5 * t233)) + t468;
-    let t66_f = fma(t227, t528, fma(t43, t532, fma(t39, t531, t35 * t530)));
-    let t551 = fma(-t226, t529, t66_f);
-    let t67_f = fma(t225, t529, fma(t43, t534, fma(t39, t533, t35 * t531)));
-    let t552 = fma(-t227, t527, t67_f);
-    let t68_f = fma(t226, t527, fma(t43, t535, fma(t39, t534, t35 * t532)));
-    let t553 = fma(-t225, t528, t68_f);
-    let t554 = fma(t39, t529, fma(-t43, t528, t225 * t526));
-    let t555 = fma(t43, t527, fma(-t35, t529, t226 * t526));
-    let t556 = fma(t35, t528, fma(-t39, t527, t227 * t526));
-    let t557 = t35 * t539;
-    let t558 = t39 * t540;
-    let t559 = t43 * t541;
-    let t560 = t35 * t540;
-    let t561 = t39 * t542;
-    let t562 = t43 * t543;
-    let t563 = t35 * t541;
-    let t564 = t39 * t543;
-    let t565 = t43 * t544;
-    let t566 = t227 * t537;
-    let t567 = t226 * t538;
-    let t568 = t225 * t538;
-    let t569 = t227 * t536;
-    let t570 = t226 * t536;
-    let t571 = t225 * t537;
-    let t572 = t43 * t537;
-    let t573 = t39 * t538;
-    let t574 = t35 * t538;
-    let t575 = t43 * t536;
-    let t576 = t39 * t536;
-    let t577 = t35 * t537;
-    let t578 = t39 * t547;
-    let t579 = t43 * t546;
-    let t580 = t43 * t545;
-    let t581 = t35 * t547;
-    let t582 = t35 * t546;
-    let t583 = t39 * t545;
-    let t584 = t226 * t550;
-    let t585 = t227 * t549;
-    let t586 = t227 * t548;
-    let t587 = t225 * t550;
-    let t588 = t225 * t549;
-    let t589 = t226 * t548;
-    let t590 = t39 * t550;
-    let t591 = t43 * t549;
-    let t592 = t43 * t548;
-    let t593 = t35 * t550;
-    let t594 = t35 * t549;
-    let t595 = t39 * t548;
-    let t69_f = fma(t239, t528, fma(t236, t532, fma(t235, t531, t234 * t530)));
-    let t70_f = fma(0.5, t558, fma(0.5, t557, fma(-t238, t529, t69_f)));
-    let t71_f = fma(-0.5, t567, fma(0.5, t566, fma(0.5, t559, t70_f)));
-    let t72_f = fma(0.5, t584, fma(-0.5, t579, fma(0.5, t578, t71_f)));
-    let t596 = fma(-0.5, t585, t72_f);
-    let t73_f = fma(t237, t529, fma(t236, t534, fma(t235, t533, t234 * t531)));
-    let t74_f = fma(0.5, t561, fma(0.5, t560, fma(-t239, t527, t73_f)));
-    let t75_f = fma(-0.5, t569, fma(0.5, t568, fma(0.5, t562, t74_f)));
-    let t76_f = fma(0.5, t586, fma(-0.5, t581, fma(0.5, t580, t75_f)));
-    let t597 = fma(-0.5, t587, t76_f);
-    let t77_f = fma(t238, t527, fma(t236, t535, fma(t235, t534, t234 * t532)));
-    let t78_f = fma(0.5, t564, fma(0.5, t563, fma(-t237, t528, t77_f)));
-    let t79_f = fma(-0.5, t571, fma(0.5, t570, fma(0.5, t565, t78_f)));
-    let t80_f = fma(0.5, t588, fma(-0.5, t583, fma(0.5, t582, t79_f)));
-    let t598 = fma(-0.5, t589, t80_f);
-    let t81_f = fma(-0.5, t572, fma(t235, t529, fma(-t236, t528, t237 * t526)));
-    let t599 = fma(-0.5, t591, fma(0.5, t590, fma(0.5, t573, t81_f)));
-    let t82_f = fma(-0.5, t574, fma(t236, t527, fma(-t234, t529, t238 * t526)));
-    let t600 = fma(-0.5, t593, fma(0.5, t592, fma(0.5, t575, t82_f)));
-    let t83_f = fma(-0.5, t576, fma(t234, t528, fma(-t235, t527, t239 * t526)));
-    let t601 = fma(-0.5, t595, fma(0.5, t594, fma(0.5, t577, t83_f)));
-    let t84_f = fma(0.5, t566, fma(0.5, t559, fma(0.5, t558, 0.5 * t557)));
-    let t85_f = fma(0.5, t579, fma(-0.5, t578, fma(-0.5, t567, t84_f)));
-    let t602 = fma(0.5, t585, fma(-0.5, t584, t85_f));
-    let t86_f = fma(0.5, t568, fma(0.5, t562, fma(0.5, t561, 0.5 * t560)));
-    let t87_f = fma(0.5, t581, fma(-0.5, t580, fma(-0.5, t569, t86_f)));
-    let t603 = fma(0.5, t587, fma(-0.5, t586, t87_f));
-    let t88_f = fma(0.5, t570, fma(0.5, t565, fma(0.5, t564, 0.5 * t563)));
-    let t89_f = fma(0.5, t583, fma(-0.5, t582, fma(-0.5, t571, t88_f)));
-    let t604 = fma(0.5, t589, fma(-0.5, t588, t89_f));
-    let t605 = fma(0.5, t591, fma(-0.5, t590, fma(-0.5, t572, 0.5 * t573)));
-    let t606 = fma(0.5, t593, fma(-0.5, t592, fma(-0.5, t574, 0.5 * t575)));
-    let t607 = fma(0.5, t595, fma(-0.5, t594, fma(-0.5, t576, 0.5 * t577)));
-    let t608 = p.m4 + t526;
-    let t609 = t205 + t527;
-    let t610 = t206 + t528;
-    let t611 = t207 + t529;
-    let t612 = t209 + t530;
-    let t613 = t210 + t531;
-    let t614 = t211 + t532;
-    let t615 = t212 + t533;
-    let t616 = t213 + t534;
-    let t617 = t214 + t535;
-    let t618 = t221 + t536;
-    let t619 = t222 + t537;
-    let t620 = t223 + t538;
-    let t621 = fma(-2.0 * t190, t221, fma(2.0, t224, fma(-2.0, t219, 2.0 * t218)))
-        + t539;
-    let t90_f = fma(-t180, t202, fma(t179, t203, fma(-t178, t201, t180 * t199)));
-    let t622 = fma(-t190, t222, fma(-t191, t221, t90_f)) + t540;
-    let t91_f = fma(-t180, t203, fma(t179, t204, fma(-t179, t199, t178 * t200)));
-    let t623 = fma(-t190, t223, fma(-t192, t221, t91_f)) + t541;
-    let t624 = fma(-2.0 * t191, t222, fma(2.0, t224, fma(-2.0, t220, 2.0 * t219)))
-        + t542;
-    let t92_f = fma(-t178, t204, fma(t180, t201, fma(-t179, t200, t178 * t202)));
-    let t625 = fma(-t191, t223, fma(-t192, t222, t92_f)) + t543;
-    let t626 = fma(-2.0 * t192, t223, fma(2.0, t224, fma(-2.0, t218, 2.0 * t220)))
-        + t544;
-    let t93_f = fma(t183, t206, fma(t180, t211, fma(t179, t210, t178 * t209)));
-    let t627 = fma(-t182, t207, t93_f) + t545;
-    let t94_f = fma(t181, t207, fma(t180, t213, fma(t179, t212, t178 * t210)));
-    let t628 = fma(-t183, t205, t94_f) + t546;
-    let t95_f = fma(t182, t205, fma(t180, t214, fma(t179, t213, t178 * t211)));
-    let t629 = fma(-t181, t206, t95_f) + t547;
-    let t630 = fma(t179, t207, fma(-t180, t206, p.m4 * t181)) + t548;
-    let t631 = fma(t180, t205, fma(-t178, t207, p.m4 * t182)) + t549;
-    let t632 = fma(t178, t206, fma(-t179, t205, p.m4 * t183)) + t550;
-    let t96_f = fma(t177, t610, fma(t44, t614, fma(t40, t613, t36 * t612)));
-    let t633 = fma(-t176, t611, t96_f);
-    let t97_f = fma(t175, t611, fma(t44, t616, fma(t40, t615, t36 * t613)));
-    let t634 = fma(-t177, t609, t97_f);
-    let t98_f = fma(t176, t609, fma(t44, t617, fma(t40, t616, t36 * t614)));
-    let t635 = fma(-t175, t610, t98_f);
-    let t636 = fma(t40, t611, fma(-t44, t610, t175 * t608));
-    let t637 = fma(t44, t609, fma(-t36, t611, t176 * t608));
-    let t638 = fma(t36, t610, fma(-t40, t609, t177 * t608));
-    let t639 = t36 * t621;
-    let t640 = t40 * t622;
-    let t641 = t44 * t623;
-    let t642 = t36 * t622;
-    let t643 = t40 * t624;
-    let t644 = t44 * t625;
-    let t645 = t36 * t623;
-    let t646 = t40 * t625;
-    let t647 = t44 * t626;
-    let t648 = t177 * t619;
-    let t649 = t176 * t620;
-    let t650 = t175 * t620;
-    let t651 = t177 * t618;
-    let t652 = t176 * t618;
-    let t653 = t175 * t619;
-    let t654 = t44 * t619;
-    let t655 = t40 * t620;
-    let t656 = t36 * t620;
-    let t657 = t44 * t618;
-    let t658 = t40 * t618;
-    let t659 = t36 * t619;
-    let t660 = t40 * t629;
-    let t661 = t44 * t628;
-    let t662 = t44 * t627;
-    let t663 = t36 * t629;
-    let t664 = t36 * t628;
-    let t665 = t40 * t627;
-    let t666 = t176 * t632;
-    let t667 = t177 * t631;
-    let t668 = t177 * t630;
-    let t669 = t175 * t632;
-    let t670 = t175 * t631;
-    let t671 = t176 * t630;
-    let t672 = t40 * t632;
-    let t673 = t44 * t631;
-    let t674 = t44 * t630;
-    let t675 = t36 * t632;
-    let t676 = t36 * t631;
-    let t677 = t40 * t630;
-    let t99_f = fma(t189, t610, fma(t186, t614, fma(t185, t613, t184 * t612)));
-    let t100_f = fma(0.5, t640, fma(0.5, t639, fma(-t188, t611, t99_f)));
-    let t101_f = fma(-0.5, t649, fma(0.5, t648, fma(0.5, t641, t100_f)));
-    let t102_f = fma(0.5, t666, fma(-0.5, t661, fma(0.5, t660, t101_f)));
-    let t678 = fma(-0.5, t667, t102_f);
-    let t103_f = fma(t187, t611, fma(t186, t616, fma(t185, t615, t184 * t613)));
-    let t104_f = fma(0.5, t643, fma(0.5, t642, fma(-t189, t609, t103_f)));
-    let t105_f = fma(-0.5, t651, fma(0.5, t650, fma(0.5, t644, t104_f)));
-    let t106_f = fma(0.5, t668, fma(-0.5, t663, fma(0.5, t662, t105_f)));
-    let t679 = fma(-0.5, t669, t106_f);
-    let t107_f = fma(t188, t609, fma(t186, t617, fma(t185, t616, t184 * t614)));
-    let t108_f = fma(0.5, t646, fma(0.5, t645, fma(-t187, t610, t107_f)));
-    let t109_f = fma(-0.5, t653, fma(0.5, t652, fma(0.5, t647, t108_f)));
-    let t110_f = fma(0.5, t670, fma(-0.5, t665, fma(0.5, t664, t109_f)));
-    let t680 = fma(-0.5, t671, t110_f);
-    let t111_f = fma(-0.5, t654, fma(t185, t611, fma(-t186, t610, t187 * t608)));
-    let t681 = fma(-0.5, t673, fma(0.5, t672, fma(0.5, t655, t111_f)));
-    let t112_f = fma(-0.5, t656, fma(t186, t609, fma(-t184, t611, t188 * t608)));
-    let t682 = fma(-0.5, t675, fma(0.5, t674, fma(0.5, t657, t112_f)));
-    let t113_f = fma(0.5, t648, fma(0.5, t641, fma(0.5, t640, 0.5 * t639)));
-    let t114_f = fma(0.5, t661, fma(-0.5, t660, fma(-0.5, t649, t113_f)));
-    let t683 = fma(0.5, t667, fma(-0.5, t666, t114_f));
-    let t115_f = fma(0.5, t650, fma(0.5, t644, fma(0.5, t643, 0.5 * t642)));
-    let t116_f = fma(0.5, t663, fma(-0.5, t662, fma(-0.5, t651, t115_f)));
-    let t684 = fma(0.5, t669, fma(-0.5, t668, t116_f));
-    let t117_f = fma(0.5, t652, fma(0.5, t647, fma(0.5, t646, 0.5 * t645)));
-    let t118_f = fma(0.5, t665, fma(-0.5, t664, fma(-0.5, t653, t117_f)));
-    let t685 = fma(0.5, t671, fma(-0.5, t670, t118_f));
-    let t686 = fma(0.5, t673, fma(-0.5, t672, fma(-0.5, t654, 0.5 * t655)));
-    let t687 = fma(0.5, t675, fma(-0.5, t674, fma(-0.5, t656, 0.5 * t657)));
-    let t688 = fma(0.5, t677, fma(-0.5, t676, fma(-0.5, t658, 0.5 * t659)));
-    let t689 = p.m3 + t608;
-    let t690 = t155 + t609;
-    let t691 = t156 + t610;
-    let t692 = t157 + t611;
-    let t693 = t159 + t612;
-    let t694 = t160 + t613;
-    let t695 = t161 + t614;
-    let t696 = t162 + t615;
-    let t697 = t163 + t616;
-    let t698 = t164 + t617;
-    let t699 = t171 + t618;
-    let t700 = t172 + t619;
-    let t701 = t173 + t620;
-    let t702 = fma(-2.0 * t140, t171, fma(2.0, t174, fma(-2.0, t169, 2.0 * t168)))
-        + t621;
-    let t119_f = fma(-t130, t152, fma(t129, t153, fma(-t128, t151, t130 * t149)));
-    let t703 = fma(-t140, t172, fma(-t141, t171, t119_f)) + t622;
-    let t120_f = fma(-t130, t153, fma(t129, t154, fma(-t129, t149, t128 * t150)));
-    let t704 = fma(-t140, t173, fma(-t142, t171, t120_f)) + t623;
-    let t705 = fma(-2.0 * t141, t172, fma(2.0, t174, fma(-2.0, t170, 2.0 * t169)))
-        + t624;
-    let t121_f = fma(-t128, t154, fma(t130, t151, fma(-t129, t150, t128 * t152)));
-    let t706 = fma(-t141, t173, fma(-t142, t172, t121_f)) + t625;
-    let t707 = fma(-2.0 * t142, t173, fma(2.0, t174, fma(-2.0, t168, 2.0 * t170)))
-        + t626;
-    let t122_f = fma(t133, t156, fma(t130, t161, fma(t129, t160, t128 * t159)));
-    let t708 = fma(-t132, t157, t122_f) + t627;
-    let t123_f = fma(t131, t157, fma(t130, t163, fma(t129, t162, t128 * t160)));
-    let t709 = fma(-t133, t155, t123_f) + t628;
-    let t124_f = fma(t132, t155, fma(t130, t164, fma(t129, t163, t128 * t161)));
-    let t710 = fma(-t131, t156, t124_f) + t629;
-    let t711 = fma(t129, t157, fma(-t130, t156, p.m3 * t131)) + t630;
-    let t712 = fma(t130, t155, fma(-t128, t157, p.m3 * t132)) + t631;
-    let t713 = fma(t128, t156, fma(-t129, t155, p.m3 * t133)) + t632;
-    let t125_f = fma(t127, t691, fma(t32, t695, fma(t28, t694, t24 * t693)));
-    let t714 = fma(-t126, t692, t125_f);
-    let t126_f = fma(t125, t692, fma(t32, t697, fma(t28, t696, t24 * t694)));
-    let t715 = fma(-t127, t690, t126_f);
-    let t127_f = fma(t126, t690, fma(t32, t698, fma(t28, t697, t24 * t695)));
-    let t716 = fma(-t125, t691, t127_f);
-    let t717 = fma(t28, t692, fma(-t32, t691, t125 * t689));
-    let t718 = fma(t32, t690, fma(-t24, t692, t126 * t689));
-    let t719 = fma(t24, t691, fma(-t28, t690, t127 * t689));
-    let t720 = t24 * t702;
-    let t721 = t28 * t703;
-    let t722 = t32 * t704;
-    let t723 = t24 * t703;
-    let t724 = t28 * t705;
-    let t725 = t32 * t706;
-    let t726 = t24 * t704;
-    let t727 = t28 * t706;
-    let t728 = t32 * t707;
-    let t729 = t127 * t700;
-    let t730 = t126 * t701;
-    let t731 = t125 * t701;
-    let t732 = t127 * t699;
-    let t733 = t126 * t699;
-    let t734 = t125 * t700;
-    let t735 = t32 * t700;
-    let t736 = t28 * t701;
-    let t737 = t24 * t701;
-    let t738 = t32 * t699;
-    let t739 = t28 * t710;
-    let t740 = t32 * t709;
-    let t741 = t32 * t708;
-    let t742 = t24 * t710;
-    let t743 = t24 * t709;
-    let t744 = t28 * t708;
-    let t745 = t126 * t713;
-    let t746 = t127 * t712;
-    let t747 = t127 * t711;
-    let t748 = t125 * t713;
-    let t749 = t125 * t712;
-    let t750 = t126 * t711;
-    let t751 = t28 * t713;
-    let t752 = t32 * t712;
-    let t753 = t32 * t711;
-    let t754 = t24 * t713;
-    let t128_f = fma(t138, t690, fma(t136, t698, fma(t135, t697, t134 * t695)));
-    let t129_f = fma(0.5, t727, fma(0.5, t726, fma(-t137, t691, t128_f)));
-    let t130_f = fma(-0.5, t734, fma(0.5, t733, fma(0.5, t728, t129_f)));
-    let t131_f = fma(0.5, t749, fma(-0.5, t744, fma(0.5, t743, t130_f)));
-    let t755 = fma(-0.5, t750, t131_f);
-    let t132_f = fma(0.5, t729, fma(0.5, t722, fma(0.5, t721, 0.5 * t720)));
-    let t133_f = fma(0.5, t740, fma(-0.5, t739, fma(-0.5, t730, t132_f)));
-    let t756 = fma(0.5, t746, fma(-0.5, t745, t133_f));
-    let t134_f = fma(0.5, t731, fma(0.5, t725, fma(0.5, t724, 0.5 * t723)));
-    let t135_f = fma(0.5, t742, fma(-0.5, t741, fma(-0.5, t732, t134_f)));
-    let t757 = fma(0.5, t748, fma(-0.5, t747, t135_f));
-    let t136_f = fma(0.5, t733, fma(0.5, t728, fma(0.5, t727, 0.5 * t726)));
-    let t137_f = fma(0.5, t744, fma(-0.5, t743, fma(-0.5, t734, t136_f)));
-    let t758 = fma(0.5, t750, fma(-0.5, t749, t137_f));
-    let t759 = fma(0.5, t752, fma(-0.5, t751, fma(-0.5, t735, 0.5 * t736)));
-    let t760 = fma(0.5, t754, fma(-0.5, t753, fma(-0.5, t737, 0.5 * t738)));
-    let t761 = p.m2 + t689;
-    let t762 = t105 + t690;
-    let t763 = t106 + t691;
-    let t764 = t107 + t692;
-    let t765 = t110 + t694;
-    let t766 = t111 + t695;
-    let t767 = t113 + t697;
-    let t768 = t114 + t698;
-    let t769 = t123 + t701;
-    let t138_f = fma(-dq1, t102, fma(t82, t103, fma(-t81, t101, dq1 * t99)));
-    let t770 = fma(-t91, t122, fma(-t92, t121, t138_f)) + t703;
-    let t139_f = fma(t84, t105, fma(dq1, t114, fma(t82, t113, t81 * t111)));
-    let t771 = fma(-t83, t106, t139_f) + t710;
-    let t772 = fma(-t82, t105, t81 * t106) + t713;
-    let t773 = fma(-t80, t764, fma(t13, t765, t14 * (t109 + t693)));
-    let t774 = fma(t79, t764, fma(t13, t112 + t696, t14 * t765));
-    let t775 = fma(-t79, t763, fma(t80, t762, fma(t13, t767, t14 * t766)));
-    let t776 = fma(t13, t764, t79 * t761);
-    let t777 = fma(-t14, t764, t80 * t761);
-    let t140_f = fma(-dq1, t103, fma(t82, t104, fma(-t82, t99, t81 * t100)));
-    let t778 = t14 * (fma(-t91, t123, fma(-t93, t121, t140_f)) + t704);
-    let t141_f = fma(-t81, t104, fma(dq1, t101, fma(-t82, t100, t81 * t102)));
-    let t779 = t13 * (fma(-t92, t123, fma(-t93, t122, t141_f)) + t706);
-    let t780 = t80 * (t121 + t699);
-    let t781 = t79 * (t122 + t700);
-    let t782 = t14 * (fma(t83, t107, fma(dq1, t113, fma(t82, t112, t81 * t110))) + t709);
-    let t783 = t13
-        * (fma(-t84, t107, fma(dq1, t111, fma(t82, t110, t81 * t109))) + t708);
-    let t784 = t79 * (fma(dq1, t105, fma(-t81, t107, p.m2 * t84)) + t712);
-    let t785 = t80 * (fma(t82, t107, fma(-dq1, t106, p.m2 * t83)) + t711);
-    let t142_f = fma(t89, t762, fma(t87, t768, fma(t86, t767, t85 * t766)));
-    let t143_f = fma(0.5, t779, fma(0.5, t778, fma(-t88, t763, t142_f)));
-    let t144_f = fma(0.5, t782, fma(-0.5, t781, fma(0.5, t780, t143_f)));
-    let t786 = fma(-0.5, t785, fma(0.5, t784, fma(-0.5, t783, t144_f)));
-    let t145_f = fma(-0.5, t781, fma(0.5, t780, fma(0.5, t779, 0.5 * t778)));
-    let t146_f = fma(-0.5, t784, fma(0.5, t783, fma(-0.5, t782, t145_f)));
-    let t787 = fma(0.5, t785, t146_f);
-    let t788 = fma(
-        -t78,
-        p.m1 * t78,
-        fma(p.m1, fma(t78, t78, fma(t77, t77, t76 * t76)), p.i1zz),
-    ) + t768;
-    let t789 = 0.5
+    let t321 = p.m7 * t315;
+    let t322 = p.m7 * t316;
+    let t323 = p.m7 * t317;
+    let t324 = p.m7 * fma(t292, t317, fma(t291, t316, t290 * t315));
+    let t325 = fma(-2.0 * t290, t321, fma(2.0, t324, fma(-2.0, t319, 2.0 * t318)));
+    let t0_f = fma(-t280, t302, fma(t279, t303, fma(-t278, t301, t280 * t299)));
+    let t326 = fma(-t290, t322, fma(-t291, t321, t0_f));
+    let t1_f = fma(-t280, t303, fma(t279, t304, fma(-t279, t299, t278 * t300)));
+    let t327 = fma(-t290, t323, fma(-t292, t321, t1_f));
+    let t328 = fma(-2.0 * t291, t322, fma(2.0, t324, fma(-2.0, t320, 2.0 * t319)));
+    let t2_f = fma(-t278, t304, fma(t280, t301, fma(-t279, t300, t278 * t302)));
+    let t329 = fma(-t291, t323, fma(-t292, t322, t2_f));
+    let t330 = fma(-2.0 * t292, t323, fma(2.0, t324, fma(-2.0, t318, 2.0 * t320)));
+    let t3_f = fma(t283, t306, fma(t280, t311, fma(t279, t310, t278 * t309)));
+    let t331 = fma(-t282, t307, t3_f);
+    let t4_f = fma(t281, t307, fma(t280, t313, fma(t279, t312, t278 * t310)));
+    let t332 = fma(-t283, t305, t4_f);
+    let t5_f = fma(t282, t305, fma(t280, t314, fma(t279, t313, t278 * t311)));
+    let t333 = fma(-t281, t306, t5_f);
+    let t334 = fma(t279, t307, fma(-t280, t306, p.m7 * t281));
+    let t335 = fma(t280, t305, fma(-t278, t307, p.m7 * t282));
+    let t336 = fma(t278, t306, fma(-t279, t305, p.m7 * t283));
+    let t6_f = fma(t277, t306, fma(t64, t311, fma(t60, t310, t56 * t309)));
+    let t337 = fma(-t276, t307, t6_f);
+    let t7_f = fma(t275, t307, fma(t64, t313, fma(t60, t312, t56 * t310)));
+    let t338 = fma(-t277, t305, t7_f);
+    let t8_f = fma(t276, t305, fma(t64, t314, fma(t60, t313, t56 * t311)));
+    let t339 = fma(-t275, t306, t8_f);
+    let t340 = fma(t60, t307, fma(-t64, t306, p.m7 * t275));
+    let t341 = fma(t64, t305, fma(-t56, t307, p.m7 * t276));
+    let t342 = fma(t56, t306, fma(-t60, t305, p.m7 * t277));
+    let t343 = t56 * t325;
+    let t344 = t60 * t326;
+    let t345 = t64 * t327;
+    let t346 = t56 * t326;
+    let t347 = t60 * t328;
+    let t348 = t64 * t329;
+    let t349 = t56 * t327;
+    let t350 = t60 * t329;
+    let t351 = t64 * t330;
+    let t352 = t277 * t322;
+    let t353 = t276 * t323;
+    let t354 = t275 * t323;
+    let t355 = t277 * t321;
+    let t356 = t276 * t321;
+    let t357 = t275 * t322;
+    let t358 = t64 * t322;
+    let t359 = t60 * t323;
+    let t360 = t56 * t323;
+    let t361 = t64 * t321;
+    let t362 = t60 * t321;
+    let t363 = t56 * t322;
+    let t364 = t60 * t333;
+    let t365 = t64 * t332;
+    let t366 = t64 * t331;
+    let t367 = t56 * t333;
+    let t368 = t56 * t332;
+    let t369 = t60 * t331;
+    let t370 = t276 * t336;
+    let t371 = t277 * t335;
+    let t372 = t277 * t334;
+    let t373 = t275 * t336;
+    let t374 = t275 * t335;
+    let t375 = t276 * t334;
+    let t376 = t60 * t336;
+    let t377 = t64 * t335;
+    let t378 = t64 * t334;
+    let t379 = t56 * t336;
+    let t380 = t56 * t335;
+    let t381 = t60 * t334;
+    let t9_f = fma(t289, t306, fma(t286, t311, fma(t285, t310, t284 * t309)));
+    let t10_f = fma(0.5, t344, fma(0.5, t343, fma(-t288, t307, t9_f)));
+    let t11_f = fma(-0.5, t353, fma(0.5, t352, fma(0.5, t345, t10_f)));
+    let t12_f = fma(0.5, t370, fma(-0.5, t365, fma(0.5, t364, t11_f)));
+    let t382 = fma(-0.5, t371, t12_f);
+    let t13_f = fma(t287, t307, fma(t286, t313, fma(t285, t312, t284 * t310)));
+    let t14_f = fma(0.5, t347, fma(0.5, t346, fma(-t289, t305, t13_f)));
+    let t15_f = fma(-0.5, t355, fma(0.5, t354, fma(0.5, t348, t14_f)));
+    let t16_f = fma(0.5, t372, fma(-0.5, t367, fma(0.5, t366, t15_f)));
+    let t383 = fma(-0.5, t373, t16_f);
+    let t17_f = fma(t288, t305, fma(t286, t314, fma(t285, t313, t284 * t311)));
+    let t18_f = fma(0.5, t350, fma(0.5, t349, fma(-t287, t306, t17_f)));
+    let t19_f = fma(-0.5, t357, fma(0.5, t356, fma(0.5, t351, t18_f)));
+    let t20_f = fma(0.5, t374, fma(-0.5, t369, fma(0.5, t368, t19_f)));
+    let t384 = fma(-0.5, t375, t20_f);
+    let t21_f = fma(-0.5, t358, fma(t285, t307, fma(-t286, t306, p.m7 * t287)));
+    let t385 = fma(-0.5, t377, fma(0.5, t376, fma(0.5, t359, t21_f)));
+    let t22_f = fma(-0.5, t360, fma(t286, t305, fma(-t284, t307, p.m7 * t288)));
+    let t386 = fma(-0.5, t379, fma(0.5, t378, fma(0.5, t361, t22_f)));
+    let t23_f = fma(-0.5, t362, fma(t284, t306, fma(-t285, t305, p.m7 * t289)));
+    let t387 = fma(-0.5, t381, fma(0.5, t380, fma(0.5, t363, t23_f)));
+    let t24_f = fma(0.5, t352, fma(0.5, t345, fma(0.5, t344, 0.5 * t343)));
+    let t25_f = fma(0.5, t365, fma(-0.5, t364, fma(-0.5, t353, t24_f)));
+    let t388 = fma(0.5, t371, fma(-0.5, t370, t25_f));
+    let t26_f = fma(0.5, t354, fma(0.5, t348, fma(0.5, t347, 0.5 * t346)));
+    let t27_f = fma(0.5, t367, fma(-0.5, t366, fma(-0.5, t355, t26_f)));
+    let t389 = fma(0.5, t373, fma(-0.5, t372, t27_f));
+    let t28_f = fma(0.5, t356, fma(0.5, t351, fma(0.5, t350, 0.5 * t349)));
+    let t29_f = fma(0.5, t369, fma(-0.5, t368, fma(-0.5, t357, t28_f)));
+    let t390 = fma(0.5, t375, fma(-0.5, t374, t29_f));
+    let t391 = fma(0.5, t377, fma(-0.5, t376, fma(-0.5, t358, 0.5 * t359)));
+    let t392 = fma(0.5, t379, fma(-0.5, t378, fma(-0.5, t360, 0.5 * t361)));
+    let t393 = fma(0.5, t381, fma(-0.5, t380, fma(-0.5, t362, 0.5 * t363)));
+    let t394 = p.m6 + p.m7;
+    let t395 = t255 + t305;
+    let t396 = t256 + t306;
+    let t397 = t257 + t307;
+    let t398 = t259 + t309;
+    let t399 = t260 + t310;
+    let t400 = t261 + t311;
+    let t401 = t262 + t312;
+    let t402 = t263 + t313;
+    let t403 = t264 + t314;
+    let t404 = t271 + t321;
+    let t405 = t272 + t322;
+    let t406 = t273 + t323;
+    let t407 = fma(-2.0 * t240, t271, fma(2.0, t274, fma(-2.0, t269, 2.0 * t268)))
+        + t325;
+    let t30_f = fma(-t230, t252, fma(t229, t253, fma(-t228, t251, t230 * t249)));
+    let t408 = fma(-t240, t272, fma(-t241, t271, t30_f)) + t326;
+    let t31_f = fma(-t230, t253, fma(t229, t254, fma(-t229, t249, t228 * t250)));
+    let t409 = fma(-t240, t273, fma(-t242, t271, t31_f)) + t327;
+    let t410 = fma(-2.0 * t241, t272, fma(2.0, t274, fma(-2.0, t270, 2.0 * t269)))
+        + t328;
+    let t32_f = fma(-t228, t254, fma(t230, t251, fma(-t229, t250, t228 * t252)));
+    let t411 = fma(-t241, t273, fma(-t242, t272, t32_f)) + t329;
+    let t412 = fma(-2.0 * t242, t273, fma(2.0, t274, fma(-2.0, t268, 2.0 * t270)))
+        + t330;
+    let t33_f = fma(t233, t256, fma(t230, t261, fma(t229, t260, t228 * t259)));
+    let t413 = fma(-t232, t257, t33_f) + t331;
+    let t34_f = fma(t231, t257, fma(t230, t263, fma(t229, t262, t228 * t260)));
+    let t414 = fma(-t233, t255, t34_f) + t332;
+    let t35_f = fma(t232, t255, fma(t230, t264, fma(t229, t263, t228 * t261)));
+    let t415 = fma(-t231, t256, t35_f) + t333;
+    let t416 = fma(t229, t257, fma(-t230, t256, p.m6 * t231)) + t334;
+    let t417 = fma(t230, t255, fma(-t228, t257, p.m6 * t232)) + t335;
+    let t418 = fma(t228, t256, fma(-t229, t255, p.m6 * t233)) + t336;
+    let t36_f = fma(t227, t396, fma(t53, t400, fma(t50, t399, t47 * t398)));
+    let t419 = fma(-t226, t397, t36_f);
+    let t37_f = fma(t225, t397, fma(t53, t402, fma(t50, t401, t47 * t399)));
+    let t420 = fma(-t227, t395, t37_f);
+    let t38_f = fma(t226, t395, fma(t53, t403, fma(t50, t402, t47 * t400)));
+    let t421 = fma(-t225, t396, t38_f);
+    let t422 = fma(t50, t397, fma(-t53, t396, t225 * t394));
+    let t423 = fma(t53, t395, fma(-t47, t397, t226 * t394));
+    let t424 = fma(t47, t396, fma(-t50, t395, t227 * t394));
+    let t425 = t47 * t407;
+    let t426 = t50 * t408;
+    let t427 = t53 * t409;
+    let t428 = t47 * t408;
+    let t429 = t50 * t410;
+    let t430 = t53 * t411;
+    let t431 = t47 * t409;
+    let t432 = t50 * t411;
+    let t433 = t53 * t412;
+    let t434 = t227 * t405;
+    let t435 = t226 * t406;
+    let t436 = t225 * t406;
+    let t437 = t227 * t404;
+    let t438 = t226 * t404;
+    let t439 = t225 * t405;
+    let t440 = t53 * t405;
+    let t441 = t50 * t406;
+    let t442 = t47 * t406;
+    let t443 = t53 * t404;
+    let t444 = t50 * t404;
+    let t445 = t47 * t405;
+    let t446 = t50 * t415;
+    let t447 = t53 * t414;
+    let t448 = t53 * t413;
+    let t449 = t47 * t415;
+    let t450 = t47 * t414;
+    let t451 = t50 * t413;
+    let t452 = t226 * t418;
+    let t453 = t227 * t417;
+    let t454 = t227 * t416;
+    let t455 = t225 * t418;
+    let t456 = t225 * t417;
+    let t457 = t226 * t416;
+    let t458 = t50 * t418;
+    let t459 = t53 * t417;
+    let t460 = t53 * t416;
+    let t461 = t47 * t418;
+    let t462 = t47 * t417;
+    let t463 = t50 * t416;
+    let t39_f = fma(t239, t396, fma(t236, t400, fma(t235, t399, t234 * t398)));
+    let t40_f = fma(0.5, t426, fma(0.5, t425, fma(-t238, t397, t39_f)));
+    let t41_f = fma(-0.5, t435, fma(0.5, t434, fma(0.5, t427, t40_f)));
+    let t42_f = fma(0.5, t452, fma(-0.5, t447, fma(0.5, t446, t41_f)));
+    let t464 = fma(-0.5, t453, t42_f);
+    let t43_f = fma(t237, t397, fma(t236, t402, fma(t235, t401, t234 * t399)));
+    let t44_f = fma(0.5, t429, fma(0.5, t428, fma(-t239, t395, t43_f)));
+    let t45_f = fma(-0.5, t437, fma(0.5, t436, fma(0.5, t430, t44_f)));
+    let t46_f = fma(0.5, t454, fma(-0.5, t449, fma(0.5, t448, t45_f)));
+    let t465 = fma(-0.5, t455, t46_f);
+    let t47_f = fma(t238, t395, fma(t236, t403, fma(t235, t402, t234 * t400)));
+    let t48_f = fma(0.5, t432, fma(0.5, t431, fma(-t237, t396, t47_f)));
+    let t49_f = fma(-0.5, t439, fma(0.5, t438, fma(0.5, t433, t48_f)));
+    let t50_f = fma(0.5, t456, fma(-0.5, t451, fma(0.5, t450, t49_f)));
+    let t466 = fma(-0.5, t457, t50_f);
+    let t51_f = fma(-0.5, t440, fma(t235, t397, fma(-t236, t396, t237 * t394)));
+    let t467 = fma(-0.5, t459, fma(0.5, t458, fma(0.5, t441, t51_f)));
+    let t52_f = fma(-0.5, t442, fma(t236, t395, fma(-t234, t397, t238 * t394)));
+    let t468 = fma(-0.5, t461, fma(0.5, t460, fma(0.5, t443, t52_f)));
+    let t53_f = fma(-0.5, t444, fma(t234, t396, fma(-t235, t395, t239 * t394)));
+    let t469 = fma(-0.5, t463, fma(0.5, t462, fma(0.5, t445, t53_f)));
+    let t54_f = fma(0.5, t434, fma(0.5, t427, fma(0.5, t426, 0.5 * t425)));
+    let t55_f = fma(0.5, t447, fma(-0.5, t446, fma(-0.5, t435, t54_f)));
+    let t470 = fma(0.5, t453, fma(-0.5, t452, t55_f));
+    let t56_f = fma(0.5, t436, fma(0.5, t430, fma(0.5, t429, 0.5 * t428)));
+    let t57_f = fma(0.5, t449, fma(-0.5, t448, fma(-0.5, t437, t56_f)));
+    let t471 = fma(0.5, t455, fma(-0.5, t454, t57_f));
+    let t58_f = fma(0.5, t438, fma(0.5, t433, fma(0.5, t432, 0.5 * t431)));
+    let t59_f = fma(0.5, t451, fma(-0.5, t450, fma(-0.5, t439, t58_f)));
+    let t472 = fma(0.5, t457, fma(-0.5, t456, t59_f));
+    let t473 = fma(0.5, t459, fma(-0.5, t458, fma(-0.5, t440, 0.5 * t441)));
+    let t474 = fma(0.5, t461, fma(-0.5, t460, fma(-0.5, t442, 0.5 * t443)));
+    let t475 = fma(0.5, t463, fma(-0.5, t462, fma(-0.5, t444, 0.5 * t445)));
+    let t476 = p.m5 + t394;
+    let t477 = t205 + t395;
+    let t478 = t206 + t396;
+    let t479 = t207 + t397;
+    let t480 = t209 + t398;
+    let t481 = t210 + t399;
+    let t482 = t211 + t400;
+    let t483 = t212 + t401;
+    let t484 = t213 + t402;
+    let t485 = t214 + t403;
+    let t486 = t221 + t404;
+    let t487 = t222 + t405;
+    let t488 = t223 + t406;
+    let t489 = fma(-2.0 * t190, t221, fma(2.0, t224, fma(-2.0, t219, 2.0 * t218)))
+        + t407;
+    let t60_f = fma(-t180, t202, fma(t179, t203, fma(-t178, t201, t180 * t199)));
+    let t490 = fma(-t190, t222, fma(-t191, t221, t60_f)) + t408;
+    let t61_f = fma(-t180, t203, fma(t179, t204, fma(-t179, t199, t178 * t200)));
+    let t491 = fma(-t190, t223, fma(-t192, t221, t61_f)) + t409;
+    let t492 = fma(-2.0 * t191, t222, fma(2.0, t224, fma(-2.0, t220, 2.0 * t219)))
+        + t410;
+    let t62_f = fma(-t178, t204, fma(t180, t201, fma(-t179, t200, t178 * t202)));
+    let t493 = fma(-t191, t223, fma(-t192, t222, t62_f)) + t411;
+    let t494 = fma(-2.0 * t192, t223, fma(2.0, t224, fma(-2.0, t218, 2.0 * t220)))
+        + t412;
+    let t63_f = fma(t183, t206, fma(t180, t211, fma(t179, t210, t178 * t209)));
+    let t495 = fma(-t182, t207, t63_f) + t413;
+    let t64_f = fma(t181, t207, fma(t180, t213, fma(t179, t212, t178 * t210)));
+    let t496 = fma(-t183, t205, t64_f) + t414;
+    let t65_f = fma(t182, t205, fma(t180, t214, fma(t179, t213, t178 * t211)));
+    let t497 = fma(-t181, t206, t65_f) + t415;
+    let t498 = fma(t179, t207, fma(-t180, t206, p.m5 * t181)) + t416;
+    let t499 = fma(t180, t205, fma(-t178, t207, p.m5 * t182)) + t417;
+    let t500 = fma(t178, t206, fma(-t179, t205, p.m5 * t183)) + t418;
+    let t66_f = fma(t177, t478, fma(t33, t482, fma(t29, t481, t25 * t480)));
+    let t501 = fma(-t176, t479, t66_f);
+    let t67_f = fma(t175, t479, fma(t33, t484, fma(t29, t483, t25 * t481)));
+    let t502 = fma(-t177, t477, t67_f);
+    let t68_f = fma(t176, t477, fma(t33, t485, fma(t29, t484, t25 * t482)));
+    let t503 = fma(-t175, t478, t68_f);
+    let t504 = fma(t29, t479, fma(-t33, t478, t175 * t476));
+    let t505 = fma(t33, t477, fma(-t25, t479, t176 * t476));
+    let t506 = fma(t25, t478, fma(-t29, t477, t177 * t476));
+    let t507 = t25 * t489;
+    let t508 = t29 * t490;
+    let t509 = t33 * t491;
+    let t510 = t25 * t490;
+    let t511 = t29 * t492;
+    let t512 = t33 * t493;
+    let t513 = t25 * t491;
+    let t514 = t29 * t493;
+    let t515 = t33 * t494;
+    let t516 = t177 * t487;
+    let t517 = t176 * t488;
+    let t518 = t175 * t488;
+    let t519 = t177 * t486;
+    let t520 = t176 * t486;
+    let t521 = t175 * t487;
+    let t522 = t33 * t487;
+    let t523 = t29 * t488;
+    let t524 = t25 * t488;
+    let t525 = t33 * t486;
+    let t526 = t29 * t486;
+    let t527 = t25 * t487;
+    let t528 = t29 * t497;
+    let t529 = t33 * t496;
+    let t530 = t33 * t495;
+    let t531 = t25 * t497;
+    let t532 = t25 * t496;
+    let t533 = t29 * t495;
+    let t534 = t176 * t500;
+    let t535 = t177 * t499;
+    let t536 = t177 * t498;
+    let t537 = t175 * t500;
+    let t538 = t175 * t499;
+    let t539 = t176 * t498;
+    let t540 = t29 * t500;
+    let t541 = t33 * t499;
+    let t542 = t33 * t498;
+    let t543 = t25 * t500;
+    let t544 = t25 * t499;
+    let t545 = t29 * t498;
+    let t69_f = fma(t189, t478, fma(t186, t482, fma(t185, t481, t184 * t480)));
+    let t70_f = fma(0.5, t508, fma(0.5, t507, fma(-t188, t479, t69_f)));
+    let t71_f = fma(-0.5, t517, fma(0.5, t516, fma(0.5, t509, t70_f)));
+    let t72_f = fma(0.5, t534, fma(-0.5, t529, fma(0.5, t528, t71_f)));
+    let t546 = fma(-0.5, t535, t72_f);
+    let t73_f = fma(t187, t479, fma(t186, t484, fma(t185, t483, t184 * t481)));
+    let t74_f = fma(0.5, t511, fma(0.5, t510, fma(-t189, t477, t73_f)));
+    let t75_f = fma(-0.5, t519, fma(0.5, t518, fma(0.5, t512, t74_f)));
+    let t76_f = fma(0.5, t536, fma(-0.5, t531, fma(0.5, t530, t75_f)));
+    let t547 = fma(-0.5, t537, t76_f);
+    let t77_f = fma(t188, t477, fma(t186, t485, fma(t185, t484, t184 * t482)));
+    let t78_f = fma(0.5, t514, fma(0.5, t513, fma(-t187, t478, t77_f)));
+    let t79_f = fma(-0.5, t521, fma(0.5, t520, fma(0.5, t515, t78_f)));
+    let t80_f = fma(0.5, t538, fma(-0.5, t533, fma(0.5, t532, t79_f)));
+    let t548 = fma(-0.5, t539, t80_f);
+    let t81_f = fma(-0.5, t524, fma(t186, t477, fma(-t184, t479, t188 * t476)));
+    let t549 = fma(-0.5, t543, fma(0.5, t542, fma(0.5, t525, t81_f)));
+    let t82_f = fma(0.5, t516, fma(0.5, t509, fma(0.5, t508, 0.5 * t507)));
+    let t83_f = fma(0.5, t529, fma(-0.5, t528, fma(-0.5, t517, t82_f)));
+    let t550 = fma(0.5, t535, fma(-0.5, t534, t83_f));
+    let t84_f = fma(0.5, t518, fma(0.5, t512, fma(0.5, t511, 0.5 * t510)));
+    let t85_f = fma(0.5, t531, fma(-0.5, t530, fma(-0.5, t519, t84_f)));
+    let t551 = fma(0.5, t537, fma(-0.5, t536, t85_f));
+    let t86_f = fma(0.5, t520, fma(0.5, t515, fma(0.5, t514, 0.5 * t513)));
+    let t87_f = fma(0.5, t533, fma(-0.5, t532, fma(-0.5, t521, t86_f)));
+    let t552 = fma(0.5, t539, fma(-0.5, t538, t87_f));
+    let t553 = fma(0.5, t541, fma(-0.5, t540, fma(-0.5, t522, 0.5 * t523)));
+    let t554 = fma(0.5, t543, fma(-0.5, t542, fma(-0.5, t524, 0.5 * t525)));
+    let t555 = fma(0.5, t545, fma(-0.5, t544, fma(-0.5, t526, 0.5 * t527)));
+    let t556 = p.m4 + t476;
+    let t557 = t155 + t477;
+    let t558 = t156 + t478;
+    let t559 = t157 + t479;
+    let t560 = t159 + t480;
+    let t561 = t160 + t481;
+    let t562 = t161 + t482;
+    let t563 = t162 + t483;
+    let t564 = t163 + t484;
+    let t565 = t164 + t485;
+    let t566 = t171 + t486;
+    let t567 = t172 + t487;
+    let t568 = t173 + t488;
+    let t569 = fma(-2.0 * t140, t171, fma(2.0, t174, fma(-2.0, t169, 2.0 * t168)))
+        + t489;
+    let t88_f = fma(-t130, t152, fma(t129, t153, fma(-t128, t151, t130 * t149)));
+    let t570 = fma(-t140, t172, fma(-t141, t171, t88_f)) + t490;
+    let t89_f = fma(-t130, t153, fma(t129, t154, fma(-t129, t149, t128 * t150)));
+    let t571 = fma(-t140, t173, fma(-t142, t171, t89_f)) + t491;
+    let t572 = fma(-2.0 * t141, t172, fma(2.0, t174, fma(-2.0, t170, 2.0 * t169)))
+        + t492;
+    let t90_f = fma(-t128, t154, fma(t130, t151, fma(-t129, t150, t128 * t152)));
+    let t573 = fma(-t141, t173, fma(-t142, t172, t90_f)) + t493;
+    let t574 = fma(-2.0 * t142, t173, fma(2.0, t174, fma(-2.0, t168, 2.0 * t170)))
+        + t494;
+    let t91_f = fma(t133, t156, fma(t130, t161, fma(t129, t160, t128 * t159)));
+    let t575 = fma(-t132, t157, t91_f) + t495;
+    let t92_f = fma(t131, t157, fma(t130, t163, fma(t129, t162, t128 * t160)));
+    let t576 = fma(-t133, t155, t92_f) + t496;
+    let t93_f = fma(t132, t155, fma(t130, t164, fma(t129, t163, t128 * t161)));
+    let t577 = fma(-t131, t156, t93_f) + t497;
+    let t578 = fma(t129, t157, fma(-t130, t156, p.m4 * t131)) + t498;
+    let t579 = fma(t130, t155, fma(-t128, t157, p.m4 * t132)) + t499;
+    let t580 = fma(t128, t156, fma(-t129, t155, p.m4 * t133)) + t500;
+    let t94_f = fma(t127, t558, fma(t34, t562, fma(t30, t561, t26 * t560)));
+    let t581 = fma(-t126, t559, t94_f);
+    let t95_f = fma(t125, t559, fma(t34, t564, fma(t30, t563, t26 * t561)));
+    let t582 = fma(-t127, t557, t95_f);
+    let t96_f = fma(t126, t557, fma(t34, t565, fma(t30, t564, t26 * t562)));
+    let t583 = fma(-t125, t558, t96_f);
+    let t584 = fma(t30, t559, fma(-t34, t558, t125 * t556));
+    let t585 = fma(t34, t557, fma(-t26, t559, t126 * t556));
+    let t586 = fma(t26, t558, fma(-t30, t557, t127 * t556));
+    let t587 = t26 * t569;
+    let t588 = t30 * t570;
+    let t589 = t34 * t571;
+    let t590 = t26 * t570;
+    let t591 = t30 * t572;
+    let t592 = t34 * t573;
+    let t593 = t26 * t571;
+    let t594 = t30 * t573;
+    let t595 = t34 * t574;
+    let t596 = t127 * t567;
+    let t597 = t126 * t568;
+    let t598 = t125 * t568;
+    let t599 = t127 * t566;
+    let t600 = t126 * t566;
+    let t601 = t125 * t567;
+    let t602 = t26 * t568;
+    let t603 = t34 * t566;
+    let t604 = t30 * t577;
+    let t605 = t34 * t576;
+    let t606 = t34 * t575;
+    let t607 = t26 * t577;
+    let t608 = t26 * t576;
+    let t609 = t30 * t575;
+    let t610 = t126 * t580;
+    let t611 = t127 * t579;
+    let t612 = t127 * t578;
+    let t613 = t125 * t580;
+    let t614 = t125 * t579;
+    let t615 = t126 * t578;
+    let t616 = t34 * t578;
+    let t617 = t26 * t580;
+    let t97_f = fma(t137, t559, fma(t136, t564, fma(t135, t563, t134 * t561)));
+    let t98_f = fma(0.5, t591, fma(0.5, t590, fma(-t139, t557, t97_f)));
+    let t99_f = fma(-0.5, t599, fma(0.5, t598, fma(0.5, t592, t98_f)));
+    let t100_f = fma(0.5, t612, fma(-0.5, t607, fma(0.5, t606, t99_f)));
+    let t618 = fma(-0.5, t613, t100_f);
+    let t101_f = fma(t138, t557, fma(t136, t565, fma(t135, t564, t134 * t562)));
+    let t102_f = fma(0.5, t594, fma(0.5, t593, fma(-t137, t558, t101_f)));
+    let t103_f = fma(-0.5, t601, fma(0.5, t600, fma(0.5, t595, t102_f)));
+    let t104_f = fma(0.5, t614, fma(-0.5, t609, fma(0.5, t608, t103_f)));
+    let t619 = fma(-0.5, t615, t104_f);
+    let t105_f = fma(0.5, t596, fma(0.5, t589, fma(0.5, t588, 0.5 * t587)));
+    let t106_f = fma(0.5, t605, fma(-0.5, t604, fma(-0.5, t597, t105_f)));
+    let t620 = fma(0.5, t611, fma(-0.5, t610, t106_f));
+    let t107_f = fma(0.5, t598, fma(0.5, t592, fma(0.5, t591, 0.5 * t590)));
+    let t108_f = fma(0.5, t607, fma(-0.5, t606, fma(-0.5, t599, t107_f)));
+    let t621 = fma(0.5, t613, fma(-0.5, t612, t108_f));
+    let t109_f = fma(0.5, t600, fma(0.5, t595, fma(0.5, t594, 0.5 * t593)));
+    let t110_f = fma(0.5, t609, fma(-0.5, t608, fma(-0.5, t601, t109_f)));
+    let t622 = fma(0.5, t615, fma(-0.5, t614, t110_f));
+    let t623 = fma(0.5, t617, fma(-0.5, t616, fma(-0.5, t602, 0.5 * t603)));
+    let t624 = t105 + t557;
+    let t625 = t106 + t558;
+    let t626 = t107 + t559;
+    let t627 = t110 + t561;
+    let t628 = t111 + t562;
+    let t629 = t112 + t563;
+    let t630 = t113 + t564;
+    let t631 = t114 + t565;
+    let t632 = t121 + t566;
+    let t633 = t123 + t568;
+    let t111_f = fma(-t84, t103, fma(dq2, t104, fma(-dq2, t99, t83 * t100)));
+    let t634 = fma(-t91, t123, fma(-t93, t121, t111_f)) + t571;
+    let t112_f = fma(-t83, t104, fma(t84, t101, fma(-dq2, t100, t83 * t102)));
+    let t635 = fma(-t92, t123, fma(-t93, t122, t112_f)) + t573;
+    let t636 = fma(-2.0 * t93, t123, fma(2.0, t124, fma(-2.0, t118, 2.0 * t120))) + t574;
+    let t637 = fma(-t85, t107, fma(t84, t111, fma(dq2, t110, t83 * t109))) + t575;
+    let t638 = fma(t84, t113, fma(dq2, t112, t83 * t110)) + t576;
+    let t639 = fma(-t84, t106, dq2 * t107) + t578;
+    let t640 = fma(-dq2, t105, t83 * t106) + t580;
+    let t641 = fma(-t82, t626, fma(t22, t628, t16 * (t109 + t560)));
+    let t642 = fma(t22, t630, t16 * t627);
+    let t643 = fma(t82, t624, fma(t22, t631, t16 * t628));
+    let t113_f = fma(-t84, t102, fma(dq2, t103, fma(-t83, t101, t84 * t99)));
+    let t644 = t16 * (fma(-t91, t122, fma(-t92, t121, t113_f)) + t570);
+    let t645 = t22 * t635;
+    let t646 = t16 * t634;
+    let t647 = t22 * t636;
+    let t648 = t82 * t632;
+    let t649 = t22 * t637;
+    let t650 = t16 * (fma(t85, t105, fma(t84, t114, fma(dq2, t113, t83 * t111))) + t577);
+    let t651 = t16 * t638;
+    let t652 = t82 * t639;
+    let t114_f = fma(t89, t626, fma(t88, t630, fma(t87, t629, t86 * t627)));
+    let t115_f = fma(0.5, t645, fma(0.5, t644, fma(-t90, t624, t114_f)));
+    let t653 = fma(-0.5, t650, fma(0.5, t649, t115_f));
+    let t116_f = fma(-t89, t625, fma(t88, t631, fma(t87, t630, t86 * t628)));
+    let t117_f = fma(0.5, t648, fma(0.5, t647, fma(0.5, t646, t116_f)));
+    let t654 = fma(-0.5, t652, fma(0.5, t651, t117_f));
+    let t118_f = fma(-0.5, t651, fma(0.5, t648, fma(0.5, t647, 0.5 * t646)));
+    let t655 = fma(0.5, t652, t118_f);
+    let t656 = fma(-p.c2z, t80, fma(-t68, t79, fma(-dq2, t70, dq1 * t71))) + t635;
+    let t657 = fma(dq1, t76, dq2 * t75) + t637;
+    let t658 = fma(t66, t76 + t628, fma(-0.5, t657, 0.5 * t656));
+    let t659 = fma(0.5, t657, 0.5 * t656);
+    let t660 = fma(
+        -p.c1z,
+        p.m1 * p.c1z,
+        fma(p.m1, fma(p.c1z, p.c1z, fma(p.c1x, p.c1x, p.c1y * p.c1y)), p.i1zz),
+    )
+        + (fma(
+            -t68,
+            p.m2 * t68,
+            fma(t13, fma(p.i2yy, t13, t69), t12 * fma(p.i2xy, t13, p.i2xx * t12)) + t74,
+        ) + t631);
+    let t661 = 0.5
         * fma(
             2.0 * p.m1,
-            fma(t77, dq1 * t76, t76 * (-dq1 * t77)),
-            fma(-2.0 * t93, t123, fma(2.0, t124, fma(-2.0, t118, 2.0 * t120))) + t707,
+            fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
+            fma(-2.0 * t68, t80, fma(-2.0 * dq2, t71, 2.0 * t81)) + t636,
         );
-    let t147_f = fma(
-        -0.5 * t13,
-        t771,
+    let t662 = fma(
+        0.5,
+        fma(-2.0 * p.c2z, t79, fma(2.0, t81, 2.0 * dq1 * t70))
+            + (fma(-2.0 * t92, t122, fma(2.0, t124, fma(-2.0, t120, 2.0 * t119)))
+                + t572),
+        t66 * (t75 + t627),
+    );
+    let t663 = fma(
+        t66,
+        t641,
+        fma(0.5, t650, fma(-0.5, t649, fma(0.5, t645, 0.5 * t644))),
+    );
+    let t119_f = fma(
+        0.5 * t22,
+        t638,
         fma(
-            -0.5 * t80,
-            t769,
+            -0.5 * t82,
+            t633,
             fma(
-                0.5 * t13,
-                t770,
-                0.5 * t14
+                0.5 * t22,
+                t634,
+                0.5 * t16
                     * (fma(-2.0 * t91, t121, fma(2.0, t124, fma(-2.0, t119, 2.0 * t118)))
-                        + t702),
+                        + t569),
             ),
         ),
     );
-    let t148_f = fma(
-        0.5 * t14,
-        t771,
+    let t120_f = fma(t89, -t22 * t625, fma(t88, t643, fma(t87, t642, t86 * t641)));
+    let t121_f = fma(
+        t22,
+        t655,
+        fma(t16, fma(-0.5 * t82, t640, t119_f), fma(t90, t16 * t625, t120_f)),
+    );
+    let t664 = fma(
+        t82,
         fma(
-            0.5 * t79,
-            t769,
-            fma(
-                0.5 * t13,
-                fma(-2.0 * t92, t122, fma(2.0, t124, fma(-2.0, t120, 2.0 * t119)))
-                    + t705,
-                0.5 * t14 * t770,
-            ),
+            0.5 * t16,
+            t640,
+            fma(-0.5 * t22, t639, fma(-0.5 * t16, t633, 0.5 * t22 * t632)),
         ),
+        t121_f,
     );
-    let t149_f = fma(t88, t776, fma(t87, t775, fma(t86, t774, t85 * t773)));
-    let t150_f = fma(
-        t14,
-        fma(-0.5 * t80, t772, t147_f),
-        fma(t90, fma(-t13, t762, t14 * t763), fma(t89, t777, t149_f)),
+    let t122_f = fma(t139, t558, fma(t136, t562, fma(t135, t561, t134 * t560)));
+    let t123_f = fma(0.5, t588, fma(0.5, t587, fma(-t138, t559, t122_f)));
+    let t124_f = fma(-0.5, t597, fma(0.5, t596, fma(0.5, t589, t123_f)));
+    let t125_f = fma(0.5, t610, fma(-0.5, t605, fma(0.5, t604, t124_f)));
+    let t126_f = fma(-0.5, t602, fma(t136, t557, fma(-t134, t559, t138 * t556)));
+    let t665 = fma(
+        t82,
+        fma(-0.5, t617, fma(0.5, t616, fma(0.5, t603, t126_f))),
+        fma(t22, t619, t16 * fma(-0.5, t611, t125_f)),
     );
-    let t790 = fma(
-        t80,
-        fma(-0.5 * t14, t769, 0.5 * t14 * t772),
+    let t666 = fma(t82, t549, fma(t22, t548, t16 * t546));
+    let t667 = fma(t82, t468, fma(t22, t466, t16 * t464));
+    let t668 = fma(t82, t386, fma(t22, t384, t16 * t382));
+    let t669 = fma(t66, t581, t621);
+    let t127_f = fma(t89, t584, fma(t88, t583, fma(t87, t582, t86 * t581)));
+    let t128_f = fma(t22, t622, fma(t16, t620, fma(t90, t586, t127_f)));
+    let t670 = fma(t82, t623, t128_f);
+    let t129_f = fma(t137, t584, fma(t136, t583, fma(t135, t582, t134 * t581)));
+    let t130_f = fma(t26, t620, fma(t139, t586, fma(t138, t585, t129_f)));
+    let t131_f = fma(
+        t125,
         fma(
-            t79,
-            fma(-0.5 * t13, t772, 0.5 * t13 * t769),
-            fma(t13, fma(0.5 * t79, t772, t148_f), t150_f),
+            0.5 * t34,
+            t579,
+            fma(-0.5 * t30, t580, fma(-0.5 * t34, t567, 0.5 * t30 * t568)),
         ),
+        fma(t34, t622, fma(t30, t621, t130_f)),
     );
-    let t151_f = fma(t139, t691, fma(t136, t695, fma(t135, t694, t134 * t693)));
-    let t152_f = fma(0.5, t721, fma(0.5, t720, fma(-t138, t692, t151_f)));
-    let t153_f = fma(-0.5, t730, fma(0.5, t729, fma(0.5, t722, t152_f)));
-    let t154_f = fma(0.5, t745, fma(-0.5, t740, fma(0.5, t739, t153_f)));
-    let t155_f = fma(t137, t692, fma(t136, t697, fma(t135, t696, t134 * t694)));
-    let t156_f = fma(0.5, t724, fma(0.5, t723, fma(-t139, t690, t155_f)));
-    let t157_f = fma(-0.5, t732, fma(0.5, t731, fma(0.5, t725, t156_f)));
-    let t158_f = fma(0.5, t747, fma(-0.5, t742, fma(0.5, t741, t157_f)));
-    let t159_f = fma(-0.5, t735, fma(t135, t692, fma(-t136, t691, t137 * t689)));
-    let t160_f = fma(-0.5, t737, fma(t136, t690, fma(-t134, t692, t138 * t689)));
-    let t791 = fma(
-        t80,
-        fma(-0.5, t754, fma(0.5, t753, fma(0.5, t738, t160_f))),
-        fma(
-            t79,
-            fma(-0.5, t752, fma(0.5, t751, fma(0.5, t736, t159_f))),
-            fma(t13, fma(-0.5, t748, t158_f), t14 * fma(-0.5, t746, t154_f)),
-        ),
-    );
-    let t792 = fma(t80, t682, fma(t79, t681, fma(t13, t679, t14 * t678)));
-    let t793 = fma(t80, t600, fma(t79, t599, fma(t13, t597, t14 * t596)));
-    let t794 = fma(t80, t518, fma(t79, t517, fma(t13, t515, t14 * t514)));
-    let t795 = fma(t80, t436, fma(t79, t435, fma(t13, t433, t14 * t432)));
-    let t161_f = fma(t88, t717, fma(t87, t716, fma(t86, t715, t85 * t714)));
-    let t162_f = fma(t14, t756, fma(t90, t719, fma(t89, t718, t161_f)));
-    let t796 = fma(t80, t760, fma(t79, t759, fma(t13, t757, t162_f)));
-    let t163_f = fma(t137, t717, fma(t136, t716, fma(t135, t715, t134 * t714)));
-    let t164_f = fma(t24, t756, fma(t139, t719, fma(t138, t718, t163_f)));
-    let t165_f = fma(t125, t759, fma(t32, t758, fma(t28, t757, t164_f)));
-    let t797 = fma(
+    let t671 = fma(
         t127,
         fma(
-            0.5 * t28,
-            t711,
-            fma(-0.5 * t24, t712, fma(-0.5 * t28, t699, 0.5 * t24 * t700)),
+            0.5 * t30,
+            t578,
+            fma(-0.5 * t26, t579, fma(-0.5 * t30, t566, 0.5 * t26 * t567)),
         ),
-        fma(t126, t760, t165_f),
+        fma(t126, t623, t131_f),
     );
-    let t166_f = fma(-0.5, t658, fma(t184, t610, fma(-t185, t609, t189 * t608)));
-    let t167_f = fma(t125, t681, fma(t32, t680, fma(t28, t679, t24 * t678)));
-    let t798 = fma(
+    let t132_f = fma(-0.5, t522, fma(t185, t479, fma(-t186, t478, t187 * t476)));
+    let t133_f = fma(-0.5, t526, fma(t184, t478, fma(-t185, t477, t189 * t476)));
+    let t134_f = fma(
+        t125,
+        fma(-0.5, t541, fma(0.5, t540, fma(0.5, t523, t132_f))),
+        fma(t34, t548, fma(t30, t547, t26 * t546)),
+    );
+    let t672 = fma(
         t127,
-        fma(-0.5, t677, fma(0.5, t676, fma(0.5, t659, t166_f))),
-        fma(t126, t682, t167_f),
+        fma(-0.5, t545, fma(0.5, t544, fma(0.5, t527, t133_f))),
+        fma(t126, t549, t134_f),
     );
-    let t168_f = fma(t125, t599, fma(t32, t598, fma(t28, t597, t24 * t596)));
-    let t799 = fma(t127, t601, fma(t126, t600, t168_f));
-    let t169_f = fma(t125, t517, fma(t32, t516, fma(t28, t515, t24 * t514)));
-    let t800 = fma(t127, t519, fma(t126, t518, t169_f));
-    let t170_f = fma(t125, t435, fma(t32, t434, fma(t28, t433, t24 * t432)));
-    let t801 = fma(t127, t437, fma(t126, t436, t170_f));
-    let t171_f = fma(t88, t636, fma(t87, t635, fma(t86, t634, t85 * t633)));
-    let t172_f = fma(t14, t683, fma(t90, t638, fma(t89, t637, t171_f)));
-    let t802 = fma(t80, t687, fma(t79, t686, fma(t13, t684, t172_f)));
-    let t173_f = fma(t137, t636, fma(t136, t635, fma(t135, t634, t134 * t633)));
-    let t174_f = fma(t24, t683, fma(t139, t638, fma(t138, t637, t173_f)));
-    let t175_f = fma(t125, t686, fma(t32, t685, fma(t28, t684, t174_f)));
-    let t803 = fma(t127, t688, fma(t126, t687, t175_f));
-    let t176_f = fma(t187, t636, fma(t186, t635, fma(t185, t634, t184 * t633)));
-    let t177_f = fma(t36, t683, fma(t189, t638, fma(t188, t637, t176_f)));
-    let t178_f = fma(t175, t686, fma(t44, t685, fma(t40, t684, t177_f)));
-    let t804 = fma(t177, t688, fma(t176, t687, t178_f));
-    let t179_f = fma(t175, t599, fma(t44, t598, fma(t40, t597, t36 * t596)));
-    let t805 = fma(t177, t601, fma(t176, t600, t179_f));
-    let t180_f = fma(t175, t517, fma(t44, t516, fma(t40, t515, t36 * t514)));
-    let t806 = fma(t177, t519, fma(t176, t518, t180_f));
-    let t181_f = fma(t175, t435, fma(t44, t434, fma(t40, t433, t36 * t432)));
-    let t807 = fma(t177, t437, fma(t176, t436, t181_f));
-    let t182_f = fma(t88, t554, fma(t87, t553, fma(t86, t552, t85 * t551)));
-    let t183_f = fma(t14, t602, fma(t90, t556, fma(t89, t555, t182_f)));
-    let t808 = fma(t80, t606, fma(t79, t605, fma(t13, t603, t183_f)));
-    let t184_f = fma(t137, t554, fma(t136, t553, fma(t135, t552, t134 * t551)));
-    let t185_f = fma(t24, t602, fma(t139, t556, fma(t138, t555, t184_f)));
-    let t186_f = fma(t125, t605, fma(t32, t604, fma(t28, t603, t185_f)));
-    let t809 = fma(t127, t607, fma(t126, t606, t186_f));
-    let t187_f = fma(t187, t554, fma(t186, t553, fma(t185, t552, t184 * t551)));
-    let t188_f = fma(t36, t602, fma(t189, t556, fma(t188, t555, t187_f)));
-    let t189_f = fma(t175, t605, fma(t44, t604, fma(t40, t603, t188_f)));
-    let t810 = fma(t177, t607, fma(t176, t606, t189_f));
-    let t190_f = fma(t237, t554, fma(t236, t553, fma(t235, t552, t234 * t551)));
-    let t191_f = fma(t35, t602, fma(t239, t556, fma(t238, t555, t190_f)));
-    let t192_f = fma(t225, t605, fma(t43, t604, fma(t39, t603, t191_f)));
-    let t811 = fma(t227, t607, fma(t226, t606, t192_f));
-    let t193_f = fma(t225, t517, fma(t43, t516, fma(t39, t515, t35 * t514)));
-    let t812 = fma(t227, t519, fma(t226, t518, t193_f));
-    let t194_f = fma(t225, t435, fma(t43, t434, fma(t39, t433, t35 * t432)));
-    let t813 = fma(t227, t437, fma(t226, t436, t194_f));
-    let t195_f = fma(t88, t472, fma(t87, t471, fma(t86, t470, t85 * t469)));
-    let t196_f = fma(t14, t520, fma(t90, t474, fma(t89, t473, t195_f)));
-    let t814 = fma(t80, t524, fma(t79, t523, fma(t13, t521, t196_f)));
-    let t197_f = fma(t137, t472, fma(t136, t471, fma(t135, t470, t134 * t469)));
-    let t198_f = fma(t24, t520, fma(t139, t474, fma(t138, t473, t197_f)));
-    let t199_f = fma(t125, t523, fma(t32, t522, fma(t28, t521, t198_f)));
-    let t815 = fma(t127, t525, fma(t126, t524, t199_f));
-    let t200_f = fma(t187, t472, fma(t186, t471, fma(t185, t470, t184 * t469)));
-    let t201_f = fma(t36, t520, fma(t189, t474, fma(t188, t473, t200_f)));
-    let t202_f = fma(t175, t523, fma(t44, t522, fma(t40, t521, t201_f)));
-    let t816 = fma(t177, t525, fma(t176, t524, t202_f));
-    let t203_f = fma(t237, t472, fma(t236, t471, fma(t235, t470, t234 * t469)));
-    let t204_f = fma(t35, t520, fma(t239, t474, fma(t238, t473, t203_f)));
-    let t205_f = fma(t225, t523, fma(t43, t522, fma(t39, t521, t204_f)));
-    let t817 = fma(t227, t525, fma(t226, t524, t205_f));
-    let t206_f = fma(t287, t472, fma(t286, t471, fma(t285, t470, t284 * t469)));
-    let t207_f = fma(t57, t520, fma(t289, t474, fma(t288, t473, t206_f)));
-    let t208_f = fma(t275, t523, fma(t63, t522, fma(t60, t521, t207_f)));
-    let t818 = fma(t277, t525, fma(t276, t524, t208_f));
-    let t209_f = fma(t275, t435, fma(t63, t434, fma(t60, t433, t57 * t432)));
-    let t819 = fma(t277, t437, fma(t276, t436, t209_f));
-    let t210_f = fma(t88, t390, fma(t87, t389, fma(t86, t388, t85 * t387)));
-    let t211_f = fma(t14, t438, fma(t90, t392, fma(t89, t391, t210_f)));
-    let t820 = fma(t80, t442, fma(t79, t441, fma(t13, t439, t211_f)));
-    let t212_f = fma(t137, t390, fma(t136, t389, fma(t135, t388, t134 * t387)));
-    let t213_f = fma(t24, t438, fma(t139, t392, fma(t138, t391, t212_f)));
-    let t214_f = fma(t125, t441, fma(t32, t440, fma(t28, t439, t213_f)));
-    let t821 = fma(t127, t443, fma(t126, t442, t214_f));
-    let t215_f = fma(t187, t390, fma(t186, t389, fma(t185, t388, t184 * t387)));
-    let t216_f = fma(t36, t438, fma(t189, t392, fma(t188, t391, t215_f)));
-    let t217_f = fma(t175, t441, fma(t44, t440, fma(t40, t439, t216_f)));
-    let t822 = fma(t177, t443, fma(t176, t442, t217_f));
-    let t218_f = fma(t237, t390, fma(t236, t389, fma(t235, t388, t234 * t387)));
-    let t219_f = fma(t35, t438, fma(t239, t392, fma(t238, t391, t218_f)));
-    let t220_f = fma(t225, t441, fma(t43, t440, fma(t39, t439, t219_f)));
-    let t823 = fma(t227, t443, fma(t226, t442, t220_f));
-    let t221_f = fma(t287, t390, fma(t286, t389, fma(t285, t388, t284 * t387)));
-    let t222_f = fma(t57, t438, fma(t289, t392, fma(t288, t391, t221_f)));
-    let t223_f = fma(t275, t441, fma(t63, t440, fma(t60, t439, t222_f)));
-    let t824 = fma(t277, t443, fma(t276, t442, t223_f));
-    let t825 = 1.0 / t788;
-    let t826 = t775 * t825;
-    let t827 = t716 * t825;
-    let t828 = t635 * t825;
-    let t829 = t553 * t825;
-    let t830 = t471 * t825;
-    let t831 = t389 * t825;
-    let t224_f = fma(t80, t777, fma(t79, t776, fma(t13, t774, t14 * t773)));
-    let t832 = fma(-t788 * t826, t826, t224_f);
-    let t833 = 1.0 / t832;
-    let t225_f = fma(t80, t718, fma(t79, t717, fma(t13, t715, t14 * t714)));
-    let t834 = t833 * fma(-t788 * t826, t827, t225_f);
-    let t226_f = fma(t80, t637, fma(t79, t636, fma(t13, t634, t14 * t633)));
-    let t835 = t833 * fma(-t788 * t826, t828, t226_f);
-    let t227_f = fma(t80, t555, fma(t79, t554, fma(t13, t552, t14 * t551)));
-    let t836 = t833 * fma(-t788 * t826, t829, t227_f);
-    let t228_f = fma(t80, t473, fma(t79, t472, fma(t13, t470, t14 * t469)));
-    let t837 = t833 * fma(-t788 * t826, t830, t228_f);
-    let t229_f = fma(t80, t391, fma(t79, t390, fma(t13, t388, t14 * t387)));
-    let t838 = t833 * fma(-t788 * t826, t831, t229_f);
-    let t230_f = fma(t125, t717, fma(t32, t716, fma(t28, t715, t24 * t714)));
-    let t231_f = fma(-t788 * t827, t827, fma(t127, t719, fma(t126, t718, t230_f)));
-    let t839 = fma(-t832 * t834, t834, t231_f);
-    let t840 = 1.0 / t839;
-    let t232_f = fma(t125, t636, fma(t32, t635, fma(t28, t634, t24 * t633)));
-    let t233_f = fma(-t788 * t827, t828, fma(t127, t638, fma(t126, t637, t232_f)));
-    let t841 = t840 * fma(-t832 * t834, t835, t233_f);
-    let t234_f = fma(t125, t554, fma(t32, t553, fma(t28, t552, t24 * t551)));
-    let t235_f = fma(-t788 * t827, t829, fma(t127, t556, fma(t126, t555, t234_f)));
-    let t842 = t840 * fma(-t832 * t834, t836, t235_f);
-    let t236_f = fma(t125, t472, fma(t32, t471, fma(t28, t470, t24 * t469)));
-    let t237_f = fma(-t788 * t827, t830, fma(t127, t474, fma(t126, t473, t236_f)));
-    let t843 = t840 * fma(-t832 * t834, t837, t237_f);
-    let t238_f = fma(t125, t390, fma(t32, t389, fma(t28, t388, t24 * t387)));
-    let t239_f = fma(-t788 * t827, t831, fma(t127, t392, fma(t126, t391, t238_f)));
-    let t844 = t840 * fma(-t832 * t834, t838, t239_f);
-    let t240_f = fma(t175, t636, fma(t44, t635, fma(t40, t634, t36 * t633)));
-    let t241_f = fma(-t788 * t828, t828, fma(t177, t638, fma(t176, t637, t240_f)));
-    let t845 = fma(-t839 * t841, t841, fma(-t832 * t835, t835, t241_f));
-    let t846 = 1.0 / t845;
-    let t242_f = fma(t175, t554, fma(t44, t553, fma(t40, t552, t36 * t551)));
-    let t243_f = fma(-t788 * t828, t829, fma(t177, t556, fma(t176, t555, t242_f)));
-    let t847 = t846 * fma(-t839 * t841, t842, fma(-t832 * t835, t836, t243_f));
-    let t244_f = fma(t175, t472, fma(t44, t471, fma(t40, t470, t36 * t469)));
-    let t245_f = fma(-t788 * t828, t830, fma(t177, t474, fma(t176, t473, t244_f)));
-    let t848 = t846 * fma(-t839 * t841, t843, fma(-t832 * t835, t837, t245_f));
-    let t246_f = fma(t175, t390, fma(t44, t389, fma(t40, t388, t36 * t387)));
-    let t247_f = fma(-t788 * t828, t831, fma(t177, t392, fma(t176, t391, t246_f)));
-    let t849 = t846 * fma(-t839 * t841, t844, fma(-t832 * t835, t838, t247_f));
-    let t248_f = fma(t225, t554, fma(t43, t553, fma(t39, t552, t35 * t551)));
-    let t249_f = fma(-t788 * t829, t829, fma(t227, t556, fma(t226, t555, t248_f)));
-    let t850 = fma(
-        -t845 * t847,
-        t847,
-        fma(-t839 * t842, t842, fma(-t832 * t836, t836, t249_f)),
-    );
-    let t851 = 1.0 / t850;
-    let t250_f = fma(t225, t472, fma(t43, t471, fma(t39, t470, t35 * t469)));
-    let t251_f = fma(-t788 * t829, t830, fma(t227, t474, fma(t226, t473, t250_f)));
-    let t852 = t851
-        * fma(
-            -t845 * t847,
-            t848,
-            fma(-t839 * t842, t843, fma(-t832 * t836, t837, t251_f)),
-        );
-    let t252_f = fma(t225, t390, fma(t43, t389, fma(t39, t388, t35 * t387)));
-    let t253_f = fma(-t788 * t829, t831, fma(t227, t392, fma(t226, t391, t252_f)));
-    let t853 = t851
-        * fma(
-            -t845 * t847,
-            t849,
-            fma(-t839 * t842, t844, fma(-t832 * t836, t838, t253_f)),
-        );
-    let t254_f = fma(t275, t472, fma(t63, t471, fma(t60, t470, t57 * t469)));
-    let t255_f = fma(-t788 * t830, t830, fma(t277, t474, fma(t276, t473, t254_f)));
-    let t256_f = fma(
-        -t845 * t848,
-        t848,
-        fma(-t839 * t843, t843, fma(-t832 * t837, t837, t255_f)),
-    );
-    let t854 = fma(-t850 * t852, t852, t256_f);
-    let t855 = 1.0 / t854;
-    let t257_f = fma(
-        -t832 * t837,
-        t838,
+    let t135_f = fma(t125, t467, fma(t34, t466, fma(t30, t465, t26 * t464)));
+    let t673 = fma(t127, t469, fma(t126, t468, t135_f));
+    let t136_f = fma(t125, t385, fma(t34, t384, fma(t30, t383, t26 * t382)));
+    let t674 = fma(t127, t387, fma(t126, t386, t136_f));
+    let t675 = fma(t66, t501, t551);
+    let t137_f = fma(t89, t504, fma(t88, t503, fma(t87, t502, t86 * t501)));
+    let t138_f = fma(t22, t552, fma(t16, t550, fma(t90, t506, t137_f)));
+    let t676 = fma(t82, t554, t138_f);
+    let t139_f = fma(t137, t504, fma(t136, t503, fma(t135, t502, t134 * t501)));
+    let t140_f = fma(t26, t550, fma(t139, t506, fma(t138, t505, t139_f)));
+    let t141_f = fma(t125, t553, fma(t34, t552, fma(t30, t551, t140_f)));
+    let t677 = fma(t127, t555, fma(t126, t554, t141_f));
+    let t142_f = fma(t187, t504, fma(t186, t503, fma(t185, t502, t184 * t501)));
+    let t143_f = fma(t25, t550, fma(t189, t506, fma(t188, t505, t142_f)));
+    let t144_f = fma(t175, t553, fma(t33, t552, fma(t29, t551, t143_f)));
+    let t678 = fma(t177, t555, fma(t176, t554, t144_f));
+    let t145_f = fma(t175, t467, fma(t33, t466, fma(t29, t465, t25 * t464)));
+    let t679 = fma(t177, t469, fma(t176, t468, t145_f));
+    let t146_f = fma(t175, t385, fma(t33, t384, fma(t29, t383, t25 * t382)));
+    let t680 = fma(t177, t387, fma(t176, t386, t146_f));
+    let t681 = fma(t66, t419, t471);
+    let t147_f = fma(t89, t422, fma(t88, t421, fma(t87, t420, t86 * t419)));
+    let t148_f = fma(t22, t472, fma(t16, t470, fma(t90, t424, t147_f)));
+    let t682 = fma(t82, t474, t148_f);
+    let t149_f = fma(t137, t422, fma(t136, t421, fma(t135, t420, t134 * t419)));
+    let t150_f = fma(t26, t470, fma(t139, t424, fma(t138, t423, t149_f)));
+    let t151_f = fma(t125, t473, fma(t34, t472, fma(t30, t471, t150_f)));
+    let t683 = fma(t127, t475, fma(t126, t474, t151_f));
+    let t152_f = fma(t187, t422, fma(t186, t421, fma(t185, t420, t184 * t419)));
+    let t153_f = fma(t25, t470, fma(t189, t424, fma(t188, t423, t152_f)));
+    let t154_f = fma(t175, t473, fma(t33, t472, fma(t29, t471, t153_f)));
+    let t684 = fma(t177, t475, fma(t176, t474, t154_f));
+    let t155_f = fma(t237, t422, fma(t236, t421, fma(t235, t420, t234 * t419)));
+    let t156_f = fma(t47, t470, fma(t239, t424, fma(t238, t423, t155_f)));
+    let t157_f = fma(t225, t473, fma(t53, t472, fma(t50, t471, t156_f)));
+    let t685 = fma(t227, t475, fma(t226, t474, t157_f));
+    let t158_f = fma(t225, t385, fma(t53, t384, fma(t50, t383, t47 * t382)));
+    let t686 = fma(t227, t387, fma(t226, t386, t158_f));
+    let t687 = fma(t66, t337, t389);
+    let t159_f = fma(t89, t340, fma(t88, t339, fma(t87, t338, t86 * t337)));
+    let t160_f = fma(t22, t390, fma(t16, t388, fma(t90, t342, t159_f)));
+    let t688 = fma(t82, t392, t160_f);
+    let t161_f = fma(t137, t340, fma(t136, t339, fma(t135, t338, t134 * t337)));
+    let t162_f = fma(t26, t388, fma(t139, t342, fma(t138, t341, t161_f)));
+    let t163_f = fma(t125, t391, fma(t34, t390, fma(t30, t389, t162_f)));
+    let t689 = fma(t127, t393, fma(t126, t392, t163_f));
+    let t164_f = fma(t187, t340, fma(t186, t339, fma(t185, t338, t184 * t337)));
+    let t165_f = fma(t25, t388, fma(t189, t342, fma(t188, t341, t164_f)));
+    let t166_f = fma(t175, t391, fma(t33, t390, fma(t29, t389, t165_f)));
+    let t690 = fma(t177, t393, fma(t176, t392, t166_f));
+    let t167_f = fma(t237, t340, fma(t236, t339, fma(t235, t338, t234 * t337)));
+    let t168_f = fma(t47, t388, fma(t239, t342, fma(t238, t341, t167_f)));
+    let t169_f = fma(t225, t391, fma(t53, t390, fma(t50, t389, t168_f)));
+    let t691 = fma(t227, t393, fma(t226, t392, t169_f));
+    let t692 = 1.0 / t660;
+    let t693 = (fma(-t68, t73, fma(p.i2yz, t13, p.i2xz * t12)) + t630) * t692;
+    let t694 = t643 * t692;
+    let t695 = t583 * t692;
+    let t696 = t503 * t692;
+    let t697 = t421 * t692;
+    let t698 = t339 * t692;
+    let t699 = fma(-t660 * t693, t693, fma(-p.c2z, t73, p.i2zz + t74) + t629);
+    let t700 = 1.0 / t699;
+    let t701 = t700 * fma(-t660 * t693, t694, t642);
+    let t702 = t700 * fma(-t660 * t693, t695, t582);
+    let t703 = t700 * fma(-t660 * t693, t696, t502);
+    let t704 = t700 * fma(-t660 * t693, t697, t420);
+    let t705 = t700 * fma(-t660 * t693, t698, t338);
+    let t170_f = fma(
+        -t660 * t694,
+        t694,
         fma(
-            -t788 * t830,
-            t831,
+            t82,
+            fma(t22, t624, fma(-t16, t626, t82 * (p.m3 + t556))),
+            fma(t22, t643, t16 * t641),
+        ),
+    );
+    let t706 = fma(-t699 * t701, t701, t170_f);
+    let t707 = 1.0 / t706;
+    let t171_f = fma(-t660 * t694, t695, fma(t82, t585, fma(t22, t583, t16 * t581)));
+    let t708 = t707 * fma(-t699 * t701, t702, t171_f);
+    let t172_f = fma(-t660 * t694, t696, fma(t82, t505, fma(t22, t503, t16 * t501)));
+    let t709 = t707 * fma(-t699 * t701, t703, t172_f);
+    let t173_f = fma(-t660 * t694, t697, fma(t82, t423, fma(t22, t421, t16 * t419)));
+    let t710 = t707 * fma(-t699 * t701, t704, t173_f);
+    let t174_f = fma(-t660 * t694, t698, fma(t82, t341, fma(t22, t339, t16 * t337)));
+    let t711 = t707 * fma(-t699 * t701, t705, t174_f);
+    let t175_f = fma(t125, t584, fma(t34, t583, fma(t30, t582, t26 * t581)));
+    let t176_f = fma(-t660 * t695, t695, fma(t127, t586, fma(t126, t585, t175_f)));
+    let t712 = fma(-t706 * t708, t708, fma(-t699 * t702, t702, t176_f));
+    let t713 = 1.0 / t712;
+    let t177_f = fma(t125, t504, fma(t34, t503, fma(t30, t502, t26 * t501)));
+    let t178_f = fma(-t660 * t695, t696, fma(t127, t506, fma(t126, t505, t177_f)));
+    let t714 = t713 * fma(-t706 * t708, t709, fma(-t699 * t702, t703, t178_f));
+    let t179_f = fma(t125, t422, fma(t34, t421, fma(t30, t420, t26 * t419)));
+    let t180_f = fma(-t660 * t695, t697, fma(t127, t424, fma(t126, t423, t179_f)));
+    let t715 = t713 * fma(-t706 * t708, t710, fma(-t699 * t702, t704, t180_f));
+    let t181_f = fma(t125, t340, fma(t34, t339, fma(t30, t338, t26 * t337)));
+    let t182_f = fma(-t660 * t695, t698, fma(t127, t342, fma(t126, t341, t181_f)));
+    let t716 = t713 * fma(-t706 * t708, t711, fma(-t699 * t702, t705, t182_f));
+    let t183_f = fma(t175, t504, fma(t33, t503, fma(t29, t502, t25 * t501)));
+    let t184_f = fma(-t660 * t696, t696, fma(t177, t506, fma(t176, t505, t183_f)));
+    let t717 = fma(
+        -t712 * t714,
+        t714,
+        fma(-t706 * t709, t709, fma(-t699 * t703, t703, t184_f)),
+    );
+    let t718 = 1.0 / t717;
+    let t185_f = fma(t175, t422, fma(t33, t421, fma(t29, t420, t25 * t419)));
+    let t186_f = fma(-t660 * t696, t697, fma(t177, t424, fma(t176, t423, t185_f)));
+    let t719 = t718
+        * fma(
+            -t712 * t714,
+            t715,
+            fma(-t706 * t709, t710, fma(-t699 * t703, t704, t186_f)),
+        );
+    let t187_f = fma(t175, t340, fma(t33, t339, fma(t29, t338, t25 * t337)));
+    let t188_f = fma(-t660 * t696, t698, fma(t177, t342, fma(t176, t341, t187_f)));
+    let t720 = t718
+        * fma(
+            -t712 * t714,
+            t716,
+            fma(-t706 * t709, t711, fma(-t699 * t703, t705, t188_f)),
+        );
+    let t189_f = fma(t225, t422, fma(t53, t421, fma(t50, t420, t47 * t419)));
+    let t190_f = fma(-t660 * t697, t697, fma(t227, t424, fma(t226, t423, t189_f)));
+    let t191_f = fma(
+        -t712 * t715,
+        t715,
+        fma(-t706 * t710, t710, fma(-t699 * t704, t704, t190_f)),
+    );
+    let t721 = fma(-t717 * t719, t719, t191_f);
+    let t722 = 1.0 / t721;
+    let t192_f = fma(
+        -t699 * t704,
+        t705,
+        fma(
+            -t660 * t697,
+            t698,
             fma(
-                t12,
+                t10,
                 fma(-p.m7 * p.c7x, p.c7z, p.i7xz),
-                t11 * fma(-p.m7 * p.c7y, p.c7z, p.i7yz),
+                t9 * fma(-p.m7 * p.c7y, p.c7z, p.i7yz),
             ),
         ),
     );
-    let t856 = t855
+    let t723 = t722
         * fma(
-            -t850 * t852,
-            t853,
-            fma(-t845 * t848, t849, fma(-t839 * t843, t844, t257_f)),
+            -t717 * t719,
+            t720,
+            fma(-t712 * t715, t716, fma(-t706 * t710, t711, t192_f)),
         );
-    let t258_f = fma(
-        -t832 * t838,
-        t838,
-        fma(-t788 * t831, t831, fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz)),
+    let t193_f = fma(
+        -t699 * t705,
+        t705,
+        fma(-t660 * t698, t698, fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz)),
     );
-    let t259_f = fma(
-        -t850 * t853,
-        t853,
-        fma(-t845 * t849, t849, fma(-t839 * t844, t844, t258_f)),
+    let t194_f = fma(
+        -t717 * t720,
+        t720,
+        fma(-t712 * t716, t716, fma(-t706 * t711, t711, t193_f)),
     );
-    let t857 = 1.0 / fma(-t854 * t856, t856, t259_f);
-    let t858 = 1.0 / p.r_weight[0];
-    let t859 = 1.0 / p.r_weight[1];
-    let t860 = 1.0 / p.r_weight[2];
-    let t861 = 1.0 / p.r_weight[3];
-    let t862 = 1.0 / p.r_weight[4];
-    let t863 = 1.0 / p.r_weight[5];
-    let t864 = 1.0 / p.r_weight[6];
-    let t865 = fma(-s1_8, t826, s1_9);
-    let t866 = fma(-t834, t865, fma(-s1_8, t827, s1_10));
-    let t867 = fma(-t841, t866, fma(-t835, t865, fma(-s1_8, t828, s1_11)));
-    let t260_f = fma(-t842, t866, fma(-t836, t865, fma(-s1_8, t829, s1_12)));
-    let t868 = fma(-t847, t867, t260_f);
-    let t261_f = fma(-t843, t866, fma(-t837, t865, fma(-s1_8, t830, s1_13)));
-    let t869 = fma(-t852, t868, fma(-t848, t867, t261_f));
-    let t262_f = fma(-t844, t866, fma(-t838, t865, fma(-s1_8, t831, s1_14)));
-    let t870 = t857 * fma(-t856, t869, fma(-t853, t868, fma(-t849, t867, t262_f)));
-    let t871 = fma(-t856, t870, t855 * t869);
-    let t872 = fma(-t853, t870, fma(-t852, t871, t851 * t868));
-    let t873 = fma(-t849, t870, fma(-t848, t871, fma(-t847, t872, t846 * t867)));
-    let t263_f = fma(-t843, t871, fma(-t842, t872, fma(-t841, t873, t840 * t866)));
-    let t874 = fma(-t844, t870, t263_f);
-    let t264_f = fma(-t836, t872, fma(-t835, t873, fma(-t834, t874, t833 * t865)));
-    let t875 = fma(-t838, t870, fma(-t837, t871, t264_f));
-    let t265_f = fma(-t828, t873, fma(-t827, t874, fma(-t826, t875, s1_8 * t825)));
-    let t876 = fma(-t831, t870, fma(-t830, t871, fma(-t829, t872, t265_f)));
-    let t877 = fma(-s2_8, t826, s2_9);
-    let t878 = fma(-t834, t877, fma(-s2_8, t827, s2_10));
-    let t879 = fma(-t841, t878, fma(-t835, t877, fma(-s2_8, t828, s2_11)));
-    let t266_f = fma(-t842, t878, fma(-t836, t877, fma(-s2_8, t829, s2_12)));
-    let t880 = fma(-t847, t879, t266_f);
-    let t267_f = fma(-t843, t878, fma(-t837, t877, fma(-s2_8, t830, s2_13)));
-    let t881 = fma(-t852, t880, fma(-t848, t879, t267_f));
-    let t268_f = fma(-t844, t878, fma(-t838, t877, fma(-s2_8, t831, s2_14)));
-    let t882 = t857 * fma(-t856, t881, fma(-t853, t880, fma(-t849, t879, t268_f)));
-    let t883 = fma(-t856, t882, t855 * t881);
-    let t884 = fma(-t853, t882, fma(-t852, t883, t851 * t880));
-    let t885 = fma(-t849, t882, fma(-t848, t883, fma(-t847, t884, t846 * t879)));
-    let t269_f = fma(-t843, t883, fma(-t842, t884, fma(-t841, t885, t840 * t878)));
-    let t886 = fma(-t844, t882, t269_f);
-    let t270_f = fma(-t836, t884, fma(-t835, t885, fma(-t834, t886, t833 * t877)));
-    let t887 = fma(-t838, t882, fma(-t837, t883, t270_f));
-    let t271_f = fma(-t828, t885, fma(-t827, t886, fma(-t826, t887, s2_8 * t825)));
-    let t888 = fma(-t831, t882, fma(-t830, t883, fma(-t829, t884, t271_f)));
-    let t889 = fma(-s3_8, t826, s3_9);
-    let t890 = fma(-t834, t889, fma(-s3_8, t827, s3_10));
-    let t891 = fma(-t841, t890, fma(-t835, t889, fma(-s3_8, t828, s3_11)));
-    let t272_f = fma(-t842, t890, fma(-t836, t889, fma(-s3_8, t829, s3_12)));
-    let t892 = fma(-t847, t891, t272_f);
-    let t273_f = fma(-t843, t890, fma(-t837, t889, fma(-s3_8, t830, s3_13)));
-    let t893 = fma(-t852, t892, fma(-t848, t891, t273_f));
-    let t274_f = fma(-t844, t890, fma(-t838, t889, fma(-s3_8, t831, s3_14)));
-    let t894 = t857 * fma(-t856, t893, fma(-t853, t892, fma(-t849, t891, t274_f)));
-    let t895 = fma(-t856, t894, t855 * t893);
-    let t896 = fma(-t853, t894, fma(-t852, t895, t851 * t892));
-    let t897 = fma(-t849, t894, fma(-t848, t895, fma(-t847, t896, t846 * t891)));
-    let t275_f = fma(-t843, t895, fma(-t842, t896, fma(-t841, t897, t840 * t890)));
-    let t898 = fma(-t844, t894, t275_f);
-    let t276_f = fma(-t836, t896, fma(-t835, t897, fma(-t834, t898, t833 * t889)));
-    let t899 = fma(-t838, t894, fma(-t837, t895, t276_f));
-    let t277_f = fma(-t828, t897, fma(-t827, t898, fma(-t826, t899, s3_8 * t825)));
-    let t900 = fma(-t831, t894, fma(-t830, t895, fma(-t829, t896, t277_f)));
-    let t901 = fma(-s4_8, t826, s4_9);
-    let t902 = fma(-t834, t901, fma(-s4_8, t827, s4_10));
-    let t903 = fma(-t841, t902, fma(-t835, t901, fma(-s4_8, t828, s4_11)));
-    let t278_f = fma(-t842, t902, fma(-t836, t901, fma(-s4_8, t829, s4_12)));
-    let t904 = fma(-t847, t903, t278_f);
-    let t279_f = fma(-t843, t902, fma(-t837, t901, fma(-s4_8, t830, s4_13)));
-    let t905 = fma(-t852, t904, fma(-t848, t903, t279_f));
-    let t280_f = fma(-t844, t902, fma(-t838, t901, fma(-s4_8, t831, s4_14)));
-    let t906 = t857 * fma(-t856, t905, fma(-t853, t904, fma(-t849, t903, t280_f)));
-    let t907 = fma(-t856, t906, t855 * t905);
-    let t908 = fma(-t853, t906, fma(-t852, t907, t851 * t904));
-    let t909 = fma(-t849, t906, fma(-t848, t907, fma(-t847, t908, t846 * t903)));
-    let t281_f = fma(-t843, t907, fma(-t842, t908, fma(-t841, t909, t840 * t902)));
-    let t910 = fma(-t844, t906, t281_f);
-    let t282_f = fma(-t836, t908, fma(-t835, t909, fma(-t834, t910, t833 * t901)));
-    let t911 = fma(-t838, t906, fma(-t837, t907, t282_f));
-    let t283_f = fma(-t828, t909, fma(-t827, t910, fma(-t826, t911, s4_8 * t825)));
-    let t912 = fma(-t831, t906, fma(-t830, t907, fma(-t829, t908, t283_f)));
-    let t913 = fma(-s5_8, t826, s5_9);
-    let t914 = fma(-t834, t913, fma(-s5_8, t827, s5_10));
-    let t915 = fma(-t841, t914, fma(-t835, t913, fma(-s5_8, t828, s5_11)));
-    let t284_f = fma(-t842, t914, fma(-t836, t913, fma(-s5_8, t829, s5_12)));
-    let t916 = fma(-t847, t915, t284_f);
-    let t285_f = fma(-t843, t914, fma(-t837, t913, fma(-s5_8, t830, s5_13)));
-    let t917 = fma(-t852, t916, fma(-t848, t915, t285_f));
-    let t286_f = fma(-t844, t914, fma(-t838, t913, fma(-s5_8, t831, s5_14)));
-    let t918 = t857 * fma(-t856, t917, fma(-t853, t916, fma(-t849, t915, t286_f)));
-    let t919 = fma(-t856, t918, t855 * t917);
-    let t920 = fma(-t853, t918, fma(-t852, t919, t851 * t916));
-    let t921 = fma(-t849, t918, fma(-t848, t919, fma(-t847, t920, t846 * t915)));
-    let t287_f = fma(-t843, t919, fma(-t842, t920, fma(-t841, t921, t840 * t914)));
-    let t922 = fma(-t844, t918, t287_f);
-    let t288_f = fma(-t836, t920, fma(-t835, t921, fma(-t834, t922, t833 * t913)));
-    let t923 = fma(-t838, t918, fma(-t837, t919, t288_f));
-    let t289_f = fma(-t828, t921, fma(-t827, t922, fma(-t826, t923, s5_8 * t825)));
-    let t924 = fma(-t831, t918, fma(-t830, t919, fma(-t829, t920, t289_f)));
-    let t925 = fma(-s6_8, t826, s6_9);
-    let t926 = fma(-t834, t925, fma(-s6_8, t827, s6_10));
-    let t927 = fma(-t841, t926, fma(-t835, t925, fma(-s6_8, t828, s6_11)));
-    let t290_f = fma(-t842, t926, fma(-t836, t925, fma(-s6_8, t829, s6_12)));
-    let t928 = fma(-t847, t927, t290_f);
-    let t291_f = fma(-t843, t926, fma(-t837, t925, fma(-s6_8, t830, s6_13)));
-    let t929 = fma(-t852, t928, fma(-t848, t927, t291_f));
-    let t292_f = fma(-t844, t926, fma(-t838, t925, fma(-s6_8, t831, s6_14)));
-    let t930 = t857 * fma(-t856, t929, fma(-t853, t928, fma(-t849, t927, t292_f)));
-    let t931 = fma(-t856, t930, t855 * t929);
-    let t932 = fma(-t853, t930, fma(-t852, t931, t851 * t928));
-    let t933 = fma(-t849, t930, fma(-t848, t931, fma(-t847, t932, t846 * t927)));
-    let t293_f = fma(-t843, t931, fma(-t842, t932, fma(-t841, t933, t840 * t926)));
-    let t934 = fma(-t844, t930, t293_f);
-    let t294_f = fma(-t836, t932, fma(-t835, t933, fma(-t834, t934, t833 * t925)));
-    let t935 = fma(-t838, t930, fma(-t837, t931, t294_f));
-    let t295_f = fma(-t828, t933, fma(-t827, t934, fma(-t826, t935, s6_8 * t825)));
-    let t936 = fma(-t831, t930, fma(-t830, t931, fma(-t829, t932, t295_f)));
-    let t937 = fma(-s7_8, t826, s7_9);
-    let t938 = fma(-t834, t937, fma(-s7_8, t827, s7_10));
-    let t939 = fma(-t841, t938, fma(-t835, t937, fma(-s7_8, t828, s7_11)));
-    let t296_f = fma(-t842, t938, fma(-t836, t937, fma(-s7_8, t829, s7_12)));
-    let t940 = fma(-t847, t939, t296_f);
-    let t297_f = fma(-t843, t938, fma(-t837, t937, fma(-s7_8, t830, s7_13)));
-    let t941 = fma(-t852, t940, fma(-t848, t939, t297_f));
-    let t298_f = fma(-t844, t938, fma(-t838, t937, fma(-s7_8, t831, s7_14)));
-    let t942 = t857 * fma(-t856, t941, fma(-t853, t940, fma(-t849, t939, t298_f)));
-    let t943 = fma(-t856, t942, t855 * t941);
-    let t944 = fma(-t853, t942, fma(-t852, t943, t851 * t940));
-    let t945 = fma(-t849, t942, fma(-t848, t943, fma(-t847, t944, t846 * t939)));
-    let t299_f = fma(-t843, t943, fma(-t842, t944, fma(-t841, t945, t840 * t938)));
-    let t946 = fma(-t844, t942, t299_f);
-    let t300_f = fma(-t836, t944, fma(-t835, t945, fma(-t834, t946, t833 * t937)));
-    let t947 = fma(-t838, t942, fma(-t837, t943, t300_f));
-    let t301_f = fma(-t828, t945, fma(-t827, t946, fma(-t826, t947, s7_8 * t825)));
-    let t948 = fma(-t831, t942, fma(-t830, t943, fma(-t829, t944, t301_f)));
-    let t949 = fma(-s8_8, t826, s8_9);
-    let t950 = fma(-t834, t949, fma(-s8_8, t827, s8_10));
-    let t951 = fma(-t841, t950, fma(-t835, t949, fma(-s8_8, t828, s8_11)));
-    let t302_f = fma(-t842, t950, fma(-t836, t949, fma(-s8_8, t829, s8_12)));
-    let t952 = fma(-t847, t951, t302_f);
-    let t303_f = fma(-t843, t950, fma(-t837, t949, fma(-s8_8, t830, s8_13)));
-    let t953 = fma(-t852, t952, fma(-t848, t951, t303_f));
-    let t304_f = fma(-t844, t950, fma(-t838, t949, fma(-s8_8, t831, s8_14)));
-    let t954 = t857 * fma(-t856, t953, fma(-t853, t952, fma(-t849, t951, t304_f)));
-    let t955 = fma(-t856, t954, t855 * t953);
-    let t956 = fma(-t853, t954, fma(-t852, t955, t851 * t952));
-    let t957 = fma(-t849, t954, fma(-t848, t955, fma(-t847, t956, t846 * t951)));
-    let t305_f = fma(-t843, t955, fma(-t842, t956, fma(-t841, t957, t840 * t950)));
-    let t958 = fma(-t844, t954, t305_f);
-    let t306_f = fma(-t836, t956, fma(-t835, t957, fma(-t834, t958, t833 * t949)));
-    let t959 = fma(-t838, t954, fma(-t837, t955, t306_f));
-    let t307_f = fma(-t828, t957, fma(-t827, t958, fma(-t826, t959, s8_8 * t825)));
-    let t960 = fma(-t831, t954, fma(-t830, t955, fma(-t829, t956, t307_f)));
-    let t961 = fma(-s8_9, t826, s9_9);
-    let t962 = fma(-t834, t961, fma(-s8_9, t827, s9_10));
-    let t963 = fma(-t841, t962, fma(-t835, t961, fma(-s8_9, t828, s9_11)));
-    let t308_f = fma(-t842, t962, fma(-t836, t961, fma(-s8_9, t829, s9_12)));
-    let t964 = fma(-t847, t963, t308_f);
-    let t309_f = fma(-t843, t962, fma(-t837, t961, fma(-s8_9, t830, s9_13)));
-    let t965 = fma(-t852, t964, fma(-t848, t963, t309_f));
-    let t310_f = fma(-t844, t962, fma(-t838, t961, fma(-s8_9, t831, s9_14)));
-    let t966 = t857 * fma(-t856, t965, fma(-t853, t964, fma(-t849, t963, t310_f)));
-    let t967 = fma(-t856, t966, t855 * t965);
-    let t968 = fma(-t853, t966, fma(-t852, t967, t851 * t964));
-    let t969 = fma(-t849, t966, fma(-t848, t967, fma(-t847, t968, t846 * t963)));
-    let t311_f = fma(-t843, t967, fma(-t842, t968, fma(-t841, t969, t840 * t962)));
-    let t970 = fma(-t844, t966, t311_f);
-    let t312_f = fma(-t836, t968, fma(-t835, t969, fma(-t834, t970, t833 * t961)));
-    let t971 = fma(-t838, t966, fma(-t837, t967, t312_f));
-    let t313_f = fma(-t828, t969, fma(-t827, t970, fma(-t826, t971, s8_9 * t825)));
-    let t972 = fma(-t831, t966, fma(-t830, t967, fma(-t829, t968, t313_f)));
-    let t973 = fma(-s8_10, t826, s9_10);
-    let t974 = fma(-t834, t973, fma(-s8_10, t827, s10_10));
-    let t975 = fma(-t841, t974, fma(-t835, t973, fma(-s8_10, t828, s10_11)));
-    let t314_f = fma(-t842, t974, fma(-t836, t973, fma(-s8_10, t829, s10_12)));
-    let t976 = fma(-t847, t975, t314_f);
-    let t315_f = fma(-t843, t974, fma(-t837, t973, fma(-s8_10, t830, s10_13)));
-    let t977 = fma(-t852, t976, fma(-t848, t975, t315_f));
-    let t316_f = fma(-t844, t974, fma(-t838, t973, fma(-s8_10, t831, s10_14)));
-    let t978 = t857 * fma(-t856, t977, fma(-t853, t976, fma(-t849, t975, t316_f)));
-    let t979 = fma(-t856, t978, t855 * t977);
-    let t980 = fma(-t853, t978, fma(-t852, t979, t851 * t976));
-    let t981 = fma(-t849, t978, fma(-t848, t979, fma(-t847, t980, t846 * t975)));
-    let t317_f = fma(-t843, t979, fma(-t842, t980, fma(-t841, t981, t840 * t974)));
-    let t982 = fma(-t844, t978, t317_f);
-    let t318_f = fma(-t836, t980, fma(-t835, t981, fma(-t834, t982, t833 * t973)));
-    let t983 = fma(-t838, t978, fma(-t837, t979, t318_f));
-    let t319_f = fma(-t828, t981, fma(-t827, t982, fma(-t826, t983, s8_10 * t825)));
-    let t984 = fma(-t831, t978, fma(-t830, t979, fma(-t829, t980, t319_f)));
-    let t985 = fma(-s8_11, t826, s9_11);
-    let t986 = fma(-t834, t985, fma(-s8_11, t827, s10_11));
-    let t987 = fma(-t841, t986, fma(-t835, t985, fma(-s8_11, t828, s11_11)));
-    let t320_f = fma(-t842, t986, fma(-t836, t985, fma(-s8_11, t829, s11_12)));
-    let t988 = fma(-t847, t987, t320_f);
-    let t321_f = fma(-t843, t986, fma(-t837, t985, fma(-s8_11, t830, s11_13)));
-    let t989 = fma(-t852, t988, fma(-t848, t987, t321_f));
-    let t322_f = fma(-t844, t986, fma(-t838, t985, fma(-s8_11, t831, s11_14)));
-    let t990 = t857 * fma(-t856, t989, fma(-t853, t988, fma(-t849, t987, t322_f)));
-    let t991 = fma(-t856, t990, t855 * t989);
-    let t992 = fma(-t853, t990, fma(-t852, t991, t851 * t988));
-    let t993 = fma(-t849, t990, fma(-t848, t991, fma(-t847, t992, t846 * t987)));
-    let t323_f = fma(-t843, t991, fma(-t842, t992, fma(-t841, t993, t840 * t986)));
-    let t994 = fma(-t844, t990, t323_f);
-    let t324_f = fma(-t836, t992, fma(-t835, t993, fma(-t834, t994, t833 * t985)));
-    let t995 = fma(-t838, t990, fma(-t837, t991, t324_f));
-    let t325_f = fma(-t828, t993, fma(-t827, t994, fma(-t826, t995, s8_11 * t825)));
-    let t996 = fma(-t831, t990, fma(-t830, t991, fma(-t829, t992, t325_f)));
-    let t997 = fma(-s8_12, t826, s9_12);
-    let t998 = fma(-t834, t997, fma(-s8_12, t827, s10_12));
-    let t999 = fma(-t841, t998, fma(-t835, t997, fma(-s8_12, t828, s11_12)));
-    let t326_f = fma(-t842, t998, fma(-t836, t997, fma(-s8_12, t829, s12_12)));
-    let t1000 = fma(-t847, t999, t326_f);
-    let t327_f = fma(-t843, t998, fma(-t837, t997, fma(-s8_12, t830, s12_13)));
-    let t1001 = fma(-t852, t1000, fma(-t848, t999, t327_f));
-    let t328_f = fma(-t844, t998, fma(-t838, t997, fma(-s8_12, t831, s12_14)));
-    let t1002 = t857 * fma(-t856, t1001, fma(-t853, t1000, fma(-t849, t999, t328_f)));
-    let t1003 = fma(-t856, t1002, t855 * t1001);
-    let t1004 = fma(-t853, t1002, fma(-t852, t1003, t851 * t1000));
-    let t1005 = fma(-t849, t1002, fma(-t848, t1003, fma(-t847, t1004, t846 * t999)));
-    let t329_f = fma(-t843, t1003, fma(-t842, t1004, fma(-t841, t1005, t840 * t998)));
-    let t1006 = fma(-t844, t1002, t329_f);
-    let t330_f = fma(-t836, t1004, fma(-t835, t1005, fma(-t834, t1006, t833 * t997)));
-    let t1007 = fma(-t838, t1002, fma(-t837, t1003, t330_f));
-    let t331_f = fma(-t828, t1005, fma(-t827, t1006, fma(-t826, t1007, s8_12 * t825)));
-    let t1008 = fma(-t831, t1002, fma(-t830, t1003, fma(-t829, t1004, t331_f)));
-    let t1009 = fma(-s8_13, t826, s9_13);
-    let t1010 = fma(-t834, t1009, fma(-s8_13, t827, s10_13));
-    let t1011 = fma(-t841, t1010, fma(-t835, t1009, fma(-s8_13, t828, s11_13)));
-    let t332_f = fma(-t842, t1010, fma(-t836, t1009, fma(-s8_13, t829, s12_13)));
-    let t1012 = fma(-t847, t1011, t332_f);
-    let t333_f = fma(-t843, t1010, fma(-t837, t1009, fma(-s8_13, t830, s13_13)));
-    let t1013 = fma(-t852, t1012, fma(-t848, t1011, t333_f));
-    let t334_f = fma(-t844, t1010, fma(-t838, t1009, fma(-s8_13, t831, s13_14)));
-    let t1014 = t857 * fma(-t856, t1013, fma(-t853, t1012, fma(-t849, t1011, t334_f)));
-    let t1015 = fma(-t856, t1014, t855 * t1013);
-    let t1016 = fma(-t853, t1014, fma(-t852, t1015, t851 * t1012));
-    let t1017 = fma(-t849, t1014, fma(-t848, t1015, fma(-t847, t1016, t846 * t1011)));
-    let t335_f = fma(-t843, t1015, fma(-t842, t1016, fma(-t841, t1017, t840 * t1010)));
-    let t1018 = fma(-t844, t1014, t335_f);
-    let t336_f = fma(-t836, t1016, fma(-t835, t1017, fma(-t834, t1018, t833 * t1009)));
-    let t1019 = fma(-t838, t1014, fma(-t837, t1015, t336_f));
-    let t337_f = fma(-t828, t1017, fma(-t827, t1018, fma(-t826, t1019, s8_13 * t825)));
-    let t1020 = fma(-t831, t1014, fma(-t830, t1015, fma(-t829, t1016, t337_f)));
-    let t1021 = fma(-s8_14, t826, s9_14);
-    let t1022 = fma(-t834, t1021, fma(-s8_14, t827, s10_14));
-    let t1023 = fma(-t841, t1022, fma(-t835, t1021, fma(-s8_14, t828, s11_14)));
-    let t338_f = fma(-t842, t1022, fma(-t836, t1021, fma(-s8_14, t829, s12_14)));
-    let t1024 = fma(-t847, t1023, t338_f);
-    let t339_f = fma(-t843, t1022, fma(-t837, t1021, fma(-s8_14, t830, s13_14)));
-    let t1025 = fma(-t852, t1024, fma(-t848, t1023, t339_f));
-    let t340_f = fma(-t844, t1022, fma(-t838, t1021, fma(-s8_14, t831, s14_14)));
-    let t1026 = t857 * fma(-t856, t1025, fma(-t853, t1024, fma(-t849, t1023, t340_f)));
-    let t1027 = fma(-t856, t1026, t855 * t1025);
-    let t1028 = fma(-t853, t1026, fma(-t852, t1027, t851 * t1024));
-    let t1029 = fma(-t849, t1026, fma(-t848, t1027, fma(-t847, t1028, t846 * t1023)));
-    let t341_f = fma(-t843, t1027, fma(-t842, t1028, fma(-t841, t1029, t840 * t1022)));
-    let t1030 = fma(-t844, t1026, t341_f);
-    let t342_f = fma(-t836, t1028, fma(-t835, t1029, fma(-t834, t1030, t833 * t1021)));
-    let t1031 = fma(-t838, t1026, fma(-t837, t1027, t342_f));
-    let t343_f = fma(-t828, t1029, fma(-t827, t1030, fma(-t826, t1031, s8_14 * t825)));
-    let t1032 = fma(-t831, t1026, fma(-t830, t1027, fma(-t829, t1028, t343_f)));
-    let t344_f = fma(
-        t860 * t874,
-        t874,
-        fma(t859 * t875, t875, fma(t858 * t876, t876, -p.q_weight[0])),
+    let t724 = 1.0 / fma(-t721 * t723, t723, t194_f);
+    let t725 = 1.0 / p.r_weight[0];
+    let t726 = 1.0 / p.r_weight[1];
+    let t727 = 1.0 / p.r_weight[2];
+    let t728 = 1.0 / p.r_weight[3];
+    let t729 = 1.0 / p.r_weight[4];
+    let t730 = 1.0 / p.r_weight[5];
+    let t731 = 1.0 / p.r_weight[6];
+    let t732 = fma(-s1_8, t693, s1_9);
+    let t733 = fma(-t701, t732, fma(-s1_8, t694, s1_10));
+    let t734 = fma(-t708, t733, fma(-t702, t732, fma(-s1_8, t695, s1_11)));
+    let t195_f = fma(-t709, t733, fma(-t703, t732, fma(-s1_8, t696, s1_12)));
+    let t735 = fma(-t714, t734, t195_f);
+    let t196_f = fma(-t710, t733, fma(-t704, t732, fma(-s1_8, t697, s1_13)));
+    let t736 = fma(-t719, t735, fma(-t715, t734, t196_f));
+    let t197_f = fma(-t711, t733, fma(-t705, t732, fma(-s1_8, t698, s1_14)));
+    let t737 = t724 * fma(-t723, t736, fma(-t720, t735, fma(-t716, t734, t197_f)));
+    let t738 = fma(-t723, t737, t722 * t736);
+    let t739 = fma(-t720, t737, fma(-t719, t738, t718 * t735));
+    let t740 = fma(-t716, t737, fma(-t715, t738, fma(-t714, t739, t713 * t734)));
+    let t198_f = fma(-t710, t738, fma(-t709, t739, fma(-t708, t740, t707 * t733)));
+    let t741 = fma(-t711, t737, t198_f);
+    let t199_f = fma(-t703, t739, fma(-t702, t740, fma(-t701, t741, t700 * t732)));
+    let t742 = fma(-t705, t737, fma(-t704, t738, t199_f));
+    let t200_f = fma(-t695, t740, fma(-t694, t741, fma(-t693, t742, s1_8 * t692)));
+    let t743 = fma(-t698, t737, fma(-t697, t738, fma(-t696, t739, t200_f)));
+    let t744 = fma(-s2_8, t693, s2_9);
+    let t745 = fma(-t701, t744, fma(-s2_8, t694, s2_10));
+    let t746 = fma(-t708, t745, fma(-t702, t744, fma(-s2_8, t695, s2_11)));
+    let t201_f = fma(-t709, t745, fma(-t703, t744, fma(-s2_8, t696, s2_12)));
+    let t747 = fma(-t714, t746, t201_f);
+    let t202_f = fma(-t710, t745, fma(-t704, t744, fma(-s2_8, t697, s2_13)));
+    let t748 = fma(-t719, t747, fma(-t715, t746, t202_f));
+    let t203_f = fma(-t711, t745, fma(-t705, t744, fma(-s2_8, t698, s2_14)));
+    let t749 = t724 * fma(-t723, t748, fma(-t720, t747, fma(-t716, t746, t203_f)));
+    let t750 = fma(-t723, t749, t722 * t748);
+    let t751 = fma(-t720, t749, fma(-t719, t750, t718 * t747));
+    let t752 = fma(-t716, t749, fma(-t715, t750, fma(-t714, t751, t713 * t746)));
+    let t204_f = fma(-t710, t750, fma(-t709, t751, fma(-t708, t752, t707 * t745)));
+    let t753 = fma(-t711, t749, t204_f);
+    let t205_f = fma(-t703, t751, fma(-t702, t752, fma(-t701, t753, t700 * t744)));
+    let t754 = fma(-t705, t749, fma(-t704, t750, t205_f));
+    let t206_f = fma(-t695, t752, fma(-t694, t753, fma(-t693, t754, s2_8 * t692)));
+    let t755 = fma(-t698, t749, fma(-t697, t750, fma(-t696, t751, t206_f)));
+    let t756 = fma(-s3_8, t693, s3_9);
+    let t757 = fma(-t701, t756, fma(-s3_8, t694, s3_10));
+    let t758 = fma(-t708, t757, fma(-t702, t756, fma(-s3_8, t695, s3_11)));
+    let t207_f = fma(-t709, t757, fma(-t703, t756, fma(-s3_8, t696, s3_12)));
+    let t759 = fma(-t714, t758, t207_f);
+    let t208_f = fma(-t710, t757, fma(-t704, t756, fma(-s3_8, t697, s3_13)));
+    let t760 = fma(-t719, t759, fma(-t715, t758, t208_f));
+    let t209_f = fma(-t711, t757, fma(-t705, t756, fma(-s3_8, t698, s3_14)));
+    let t761 = t724 * fma(-t723, t760, fma(-t720, t759, fma(-t716, t758, t209_f)));
+    let t762 = fma(-t723, t761, t722 * t760);
+    let t763 = fma(-t720, t761, fma(-t719, t762, t718 * t759));
+    let t764 = fma(-t716, t761, fma(-t715, t762, fma(-t714, t763, t713 * t758)));
+    let t210_f = fma(-t710, t762, fma(-t709, t763, fma(-t708, t764, t707 * t757)));
+    let t765 = fma(-t711, t761, t210_f);
+    let t211_f = fma(-t703, t763, fma(-t702, t764, fma(-t701, t765, t700 * t756)));
+    let t766 = fma(-t705, t761, fma(-t704, t762, t211_f));
+    let t212_f = fma(-t695, t764, fma(-t694, t765, fma(-t693, t766, s3_8 * t692)));
+    let t767 = fma(-t698, t761, fma(-t697, t762, fma(-t696, t763, t212_f)));
+    let t768 = fma(-s4_8, t693, s4_9);
+    let t769 = fma(-t701, t768, fma(-s4_8, t694, s4_10));
+    let t770 = fma(-t708, t769, fma(-t702, t768, fma(-s4_8, t695, s4_11)));
+    let t213_f = fma(-t709, t769, fma(-t703, t768, fma(-s4_8, t696, s4_12)));
+    let t771 = fma(-t714, t770, t213_f);
+    let t214_f = fma(-t710, t769, fma(-t704, t768, fma(-s4_8, t697, s4_13)));
+    let t772 = fma(-t719, t771, fma(-t715, t770, t214_f));
+    let t215_f = fma(-t711, t769, fma(-t705, t768, fma(-s4_8, t698, s4_14)));
+    let t773 = t724 * fma(-t723, t772, fma(-t720, t771, fma(-t716, t770, t215_f)));
+    let t774 = fma(-t723, t773, t722 * t772);
+    let t775 = fma(-t720, t773, fma(-t719, t774, t718 * t771));
+    let t776 = fma(-t716, t773, fma(-t715, t774, fma(-t714, t775, t713 * t770)));
+    let t216_f = fma(-t710, t774, fma(-t709, t775, fma(-t708, t776, t707 * t769)));
+    let t777 = fma(-t711, t773, t216_f);
+    let t217_f = fma(-t703, t775, fma(-t702, t776, fma(-t701, t777, t700 * t768)));
+    let t778 = fma(-t705, t773, fma(-t704, t774, t217_f));
+    let t218_f = fma(-t695, t776, fma(-t694, t777, fma(-t693, t778, s4_8 * t692)));
+    let t779 = fma(-t698, t773, fma(-t697, t774, fma(-t696, t775, t218_f)));
+    let t780 = fma(-s5_8, t693, s5_9);
+    let t781 = fma(-t701, t780, fma(-s5_8, t694, s5_10));
+    let t782 = fma(-t708, t781, fma(-t702, t780, fma(-s5_8, t695, s5_11)));
+    let t219_f = fma(-t709, t781, fma(-t703, t780, fma(-s5_8, t696, s5_12)));
+    let t783 = fma(-t714, t782, t219_f);
+    let t220_f = fma(-t710, t781, fma(-t704, t780, fma(-s5_8, t697, s5_13)));
+    let t784 = fma(-t719, t783, fma(-t715, t782, t220_f));
+    let t221_f = fma(-t711, t781, fma(-t705, t780, fma(-s5_8, t698, s5_14)));
+    let t785 = t724 * fma(-t723, t784, fma(-t720, t783, fma(-t716, t782, t221_f)));
+    let t786 = fma(-t723, t785, t722 * t784);
+    let t787 = fma(-t720, t785, fma(-t719, t786, t718 * t783));
+    let t788 = fma(-t716, t785, fma(-t715, t786, fma(-t714, t787, t713 * t782)));
+    let t222_f = fma(-t710, t786, fma(-t709, t787, fma(-t708, t788, t707 * t781)));
+    let t789 = fma(-t711, t785, t222_f);
+    let t223_f = fma(-t703, t787, fma(-t702, t788, fma(-t701, t789, t700 * t780)));
+    let t790 = fma(-t705, t785, fma(-t704, t786, t223_f));
+    let t224_f = fma(-t695, t788, fma(-t694, t789, fma(-t693, t790, s5_8 * t692)));
+    let t791 = fma(-t698, t785, fma(-t697, t786, fma(-t696, t787, t224_f)));
+    let t792 = fma(-s6_8, t693, s6_9);
+    let t793 = fma(-t701, t792, fma(-s6_8, t694, s6_10));
+    let t794 = fma(-t708, t793, fma(-t702, t792, fma(-s6_8, t695, s6_11)));
+    let t225_f = fma(-t709, t793, fma(-t703, t792, fma(-s6_8, t696, s6_12)));
+    let t795 = fma(-t714, t794, t225_f);
+    let t226_f = fma(-t710, t793, fma(-t704, t792, fma(-s6_8, t697, s6_13)));
+    let t796 = fma(-t719, t795, fma(-t715, t794, t226_f));
+    let t227_f = fma(-t711, t793, fma(-t705, t792, fma(-s6_8, t698, s6_14)));
+    let t797 = t724 * fma(-t723, t796, fma(-t720, t795, fma(-t716, t794, t227_f)));
+    let t798 = fma(-t723, t797, t722 * t796);
+    let t799 = fma(-t720, t797, fma(-t719, t798, t718 * t795));
+    let t800 = fma(-t716, t797, fma(-t715, t798, fma(-t714, t799, t713 * t794)));
+    let t228_f = fma(-t710, t798, fma(-t709, t799, fma(-t708, t800, t707 * t793)));
+    let t801 = fma(-t711, t797, t228_f);
+    let t229_f = fma(-t703, t799, fma(-t702, t800, fma(-t701, t801, t700 * t792)));
+    let t802 = fma(-t705, t797, fma(-t704, t798, t229_f));
+    let t230_f = fma(-t695, t800, fma(-t694, t801, fma(-t693, t802, s6_8 * t692)));
+    let t803 = fma(-t698, t797, fma(-t697, t798, fma(-t696, t799, t230_f)));
+    let t804 = fma(-s7_8, t693, s7_9);
+    let t805 = fma(-t701, t804, fma(-s7_8, t694, s7_10));
+    let t806 = fma(-t708, t805, fma(-t702, t804, fma(-s7_8, t695, s7_11)));
+    let t231_f = fma(-t709, t805, fma(-t703, t804, fma(-s7_8, t696, s7_12)));
+    let t807 = fma(-t714, t806, t231_f);
+    let t232_f = fma(-t710, t805, fma(-t704, t804, fma(-s7_8, t697, s7_13)));
+    let t808 = fma(-t719, t807, fma(-t715, t806, t232_f));
+    let t233_f = fma(-t711, t805, fma(-t705, t804, fma(-s7_8, t698, s7_14)));
+    let t809 = t724 * fma(-t723, t808, fma(-t720, t807, fma(-t716, t806, t233_f)));
+    let t810 = fma(-t723, t809, t722 * t808);
+    let t811 = fma(-t720, t809, fma(-t719, t810, t718 * t807));
+    let t812 = fma(-t716, t809, fma(-t715, t810, fma(-t714, t811, t713 * t806)));
+    let t234_f = fma(-t710, t810, fma(-t709, t811, fma(-t708, t812, t707 * t805)));
+    let t813 = fma(-t711, t809, t234_f);
+    let t235_f = fma(-t703, t811, fma(-t702, t812, fma(-t701, t813, t700 * t804)));
+    let t814 = fma(-t705, t809, fma(-t704, t810, t235_f));
+    let t236_f = fma(-t695, t812, fma(-t694, t813, fma(-t693, t814, s7_8 * t692)));
+    let t815 = fma(-t698, t809, fma(-t697, t810, fma(-t696, t811, t236_f)));
+    let t816 = fma(-s8_8, t693, s8_9);
+    let t817 = fma(-t701, t816, fma(-s8_8, t694, s8_10));
+    let t818 = fma(-t708, t817, fma(-t702, t816, fma(-s8_8, t695, s8_11)));
+    let t237_f = fma(-t709, t817, fma(-t703, t816, fma(-s8_8, t696, s8_12)));
+    let t819 = fma(-t714, t818, t237_f);
+    let t238_f = fma(-t710, t817, fma(-t704, t816, fma(-s8_8, t697, s8_13)));
+    let t820 = fma(-t719, t819, fma(-t715, t818, t238_f));
+    let t239_f = fma(-t711, t817, fma(-t705, t816, fma(-s8_8, t698, s8_14)));
+    let t821 = t724 * fma(-t723, t820, fma(-t720, t819, fma(-t716, t818, t239_f)));
+    let t822 = fma(-t723, t821, t722 * t820);
+    let t823 = fma(-t720, t821, fma(-t719, t822, t718 * t819));
+    let t824 = fma(-t716, t821, fma(-t715, t822, fma(-t714, t823, t713 * t818)));
+    let t240_f = fma(-t710, t822, fma(-t709, t823, fma(-t708, t824, t707 * t817)));
+    let t825 = fma(-t711, t821, t240_f);
+    let t241_f = fma(-t703, t823, fma(-t702, t824, fma(-t701, t825, t700 * t816)));
+    let t826 = fma(-t705, t821, fma(-t704, t822, t241_f));
+    let t242_f = fma(-t695, t824, fma(-t694, t825, fma(-t693, t826, s8_8 * t692)));
+    let t827 = fma(-t698, t821, fma(-t697, t822, fma(-t696, t823, t242_f)));
+    let t828 = fma(-s8_9, t693, s9_9);
+    let t829 = fma(-t701, t828, fma(-s8_9, t694, s9_10));
+    let t830 = fma(-t708, t829, fma(-t702, t828, fma(-s8_9, t695, s9_11)));
+    let t243_f = fma(-t709, t829, fma(-t703, t828, fma(-s8_9, t696, s9_12)));
+    let t831 = fma(-t714, t830, t243_f);
+    let t244_f = fma(-t710, t829, fma(-t704, t828, fma(-s8_9, t697, s9_13)));
+    let t832 = fma(-t719, t831, fma(-t715, t830, t244_f));
+    let t245_f = fma(-t711, t829, fma(-t705, t828, fma(-s8_9, t698, s9_14)));
+    let t833 = t724 * fma(-t723, t832, fma(-t720, t831, fma(-t716, t830, t245_f)));
+    let t834 = fma(-t723, t833, t722 * t832);
+    let t835 = fma(-t720, t833, fma(-t719, t834, t718 * t831));
+    let t836 = fma(-t716, t833, fma(-t715, t834, fma(-t714, t835, t713 * t830)));
+    let t246_f = fma(-t710, t834, fma(-t709, t835, fma(-t708, t836, t707 * t829)));
+    let t837 = fma(-t711, t833, t246_f);
+    let t247_f = fma(-t703, t835, fma(-t702, t836, fma(-t701, t837, t700 * t828)));
+    let t838 = fma(-t705, t833, fma(-t704, t834, t247_f));
+    let t248_f = fma(-t695, t836, fma(-t694, t837, fma(-t693, t838, s8_9 * t692)));
+    let t839 = fma(-t698, t833, fma(-t697, t834, fma(-t696, t835, t248_f)));
+    let t840 = fma(-s8_10, t693, s9_10);
+    let t841 = fma(-t701, t840, fma(-s8_10, t694, s10_10));
+    let t842 = fma(-t708, t841, fma(-t702, t840, fma(-s8_10, t695, s10_11)));
+    let t249_f = fma(-t709, t841, fma(-t703, t840, fma(-s8_10, t696, s10_12)));
+    let t843 = fma(-t714, t842, t249_f);
+    let t250_f = fma(-t710, t841, fma(-t704, t840, fma(-s8_10, t697, s10_13)));
+    let t844 = fma(-t719, t843, fma(-t715, t842, t250_f));
+    let t251_f = fma(-t711, t841, fma(-t705, t840, fma(-s8_10, t698, s10_14)));
+    let t845 = t724 * fma(-t723, t844, fma(-t720, t843, fma(-t716, t842, t251_f)));
+    let t846 = fma(-t723, t845, t722 * t844);
+    let t847 = fma(-t720, t845, fma(-t719, t846, t718 * t843));
+    let t848 = fma(-t716, t845, fma(-t715, t846, fma(-t714, t847, t713 * t842)));
+    let t252_f = fma(-t710, t846, fma(-t709, t847, fma(-t708, t848, t707 * t841)));
+    let t849 = fma(-t711, t845, t252_f);
+    let t253_f = fma(-t703, t847, fma(-t702, t848, fma(-t701, t849, t700 * t840)));
+    let t850 = fma(-t705, t845, fma(-t704, t846, t253_f));
+    let t254_f = fma(-t695, t848, fma(-t694, t849, fma(-t693, t850, s8_10 * t692)));
+    let t851 = fma(-t698, t845, fma(-t697, t846, fma(-t696, t847, t254_f)));
+    let t852 = fma(-s8_11, t693, s9_11);
+    let t853 = fma(-t701, t852, fma(-s8_11, t694, s10_11));
+    let t854 = fma(-t708, t853, fma(-t702, t852, fma(-s8_11, t695, s11_11)));
+    let t255_f = fma(-t709, t853, fma(-t703, t852, fma(-s8_11, t696, s11_12)));
+    let t855 = fma(-t714, t854, t255_f);
+    let t256_f = fma(-t710, t853, fma(-t704, t852, fma(-s8_11, t697, s11_13)));
+    let t856 = fma(-t719, t855, fma(-t715, t854, t256_f));
+    let t257_f = fma(-t711, t853, fma(-t705, t852, fma(-s8_11, t698, s11_14)));
+    let t857 = t724 * fma(-t723, t856, fma(-t720, t855, fma(-t716, t854, t257_f)));
+    let t858 = fma(-t723, t857, t722 * t856);
+    let t859 = fma(-t720, t857, fma(-t719, t858, t718 * t855));
+    let t860 = fma(-t716, t857, fma(-t715, t858, fma(-t714, t859, t713 * t854)));
+    let t258_f = fma(-t710, t858, fma(-t709, t859, fma(-t708, t860, t707 * t853)));
+    let t861 = fma(-t711, t857, t258_f);
+    let t259_f = fma(-t703, t859, fma(-t702, t860, fma(-t701, t861, t700 * t852)));
+    let t862 = fma(-t705, t857, fma(-t704, t858, t259_f));
+    let t260_f = fma(-t695, t860, fma(-t694, t861, fma(-t693, t862, s8_11 * t692)));
+    let t863 = fma(-t698, t857, fma(-t697, t858, fma(-t696, t859, t260_f)));
+    let t864 = fma(-s8_12, t693, s9_12);
+    let t865 = fma(-t701, t864, fma(-s8_12, t694, s10_12));
+    let t866 = fma(-t708, t865, fma(-t702, t864, fma(-s8_12, t695, s11_12)));
+    let t261_f = fma(-t709, t865, fma(-t703, t864, fma(-s8_12, t696, s12_12)));
+    let t867 = fma(-t714, t866, t261_f);
+    let t262_f = fma(-t710, t865, fma(-t704, t864, fma(-s8_12, t697, s12_13)));
+    let t868 = fma(-t719, t867, fma(-t715, t866, t262_f));
+    let t263_f = fma(-t711, t865, fma(-t705, t864, fma(-s8_12, t698, s12_14)));
+    let t869 = t724 * fma(-t723, t868, fma(-t720, t867, fma(-t716, t866, t263_f)));
+    let t870 = fma(-t723, t869, t722 * t868);
+    let t871 = fma(-t720, t869, fma(-t719, t870, t718 * t867));
+    let t872 = fma(-t716, t869, fma(-t715, t870, fma(-t714, t871, t713 * t866)));
+    let t264_f = fma(-t710, t870, fma(-t709, t871, fma(-t708, t872, t707 * t865)));
+    let t873 = fma(-t711, t869, t264_f);
+    let t265_f = fma(-t703, t871, fma(-t702, t872, fma(-t701, t873, t700 * t864)));
+    let t874 = fma(-t705, t869, fma(-t704, t870, t265_f));
+    let t266_f = fma(-t695, t872, fma(-t694, t873, fma(-t693, t874, s8_12 * t692)));
+    let t875 = fma(-t698, t869, fma(-t697, t870, fma(-t696, t871, t266_f)));
+    let t876 = fma(-s8_13, t693, s9_13);
+    let t877 = fma(-t701, t876, fma(-s8_13, t694, s10_13));
+    let t878 = fma(-t708, t877, fma(-t702, t876, fma(-s8_13, t695, s11_13)));
+    let t267_f = fma(-t709, t877, fma(-t703, t876, fma(-s8_13, t696, s12_13)));
+    let t879 = fma(-t714, t878, t267_f);
+    let t268_f = fma(-t710, t877, fma(-t704, t876, fma(-s8_13, t697, s13_13)));
+    let t880 = fma(-t719, t879, fma(-t715, t878, t268_f));
+    let t269_f = fma(-t711, t877, fma(-t705, t876, fma(-s8_13, t698, s13_14)));
+    let t881 = t724 * fma(-t723, t880, fma(-t720, t879, fma(-t716, t878, t269_f)));
+    let t882 = fma(-t723, t881, t722 * t880);
+    let t883 = fma(-t720, t881, fma(-t719, t882, t718 * t879));
+    let t884 = fma(-t716, t881, fma(-t715, t882, fma(-t714, t883, t713 * t878)));
+    let t270_f = fma(-t710, t882, fma(-t709, t883, fma(-t708, t884, t707 * t877)));
+    let t885 = fma(-t711, t881, t270_f);
+    let t271_f = fma(-t703, t883, fma(-t702, t884, fma(-t701, t885, t700 * t876)));
+    let t886 = fma(-t705, t881, fma(-t704, t882, t271_f));
+    let t272_f = fma(-t695, t884, fma(-t694, t885, fma(-t693, t886, s8_13 * t692)));
+    let t887 = fma(-t698, t881, fma(-t697, t882, fma(-t696, t883, t272_f)));
+    let t888 = fma(-s8_14, t693, s9_14);
+    let t889 = fma(-t701, t888, fma(-s8_14, t694, s10_14));
+    let t890 = fma(-t708, t889, fma(-t702, t888, fma(-s8_14, t695, s11_14)));
+    let t273_f = fma(-t709, t889, fma(-t703, t888, fma(-s8_14, t696, s12_14)));
+    let t891 = fma(-t714, t890, t273_f);
+    let t274_f = fma(-t710, t889, fma(-t704, t888, fma(-s8_14, t697, s13_14)));
+    let t892 = fma(-t719, t891, fma(-t715, t890, t274_f));
+    let t275_f = fma(-t711, t889, fma(-t705, t888, fma(-s8_14, t698, s14_14)));
+    let t893 = t724 * fma(-t723, t892, fma(-t720, t891, fma(-t716, t890, t275_f)));
+    let t894 = fma(-t723, t893, t722 * t892);
+    let t895 = fma(-t720, t893, fma(-t719, t894, t718 * t891));
+    let t896 = fma(-t716, t893, fma(-t715, t894, fma(-t714, t895, t713 * t890)));
+    let t276_f = fma(-t710, t894, fma(-t709, t895, fma(-t708, t896, t707 * t889)));
+    let t897 = fma(-t711, t893, t276_f);
+    let t277_f = fma(-t703, t895, fma(-t702, t896, fma(-t701, t897, t700 * t888)));
+    let t898 = fma(-t705, t893, fma(-t704, t894, t277_f));
+    let t278_f = fma(-t695, t896, fma(-t694, t897, fma(-t693, t898, s8_14 * t692)));
+    let t899 = fma(-t698, t893, fma(-t697, t894, fma(-t696, t895, t278_f)));
+    let t279_f = fma(
+        t727 * t741,
+        t741,
+        fma(t726 * t742, t742, fma(t725 * t743, t743, -p.q_weight[0])),
     );
-    let t345_f = fma(
-        t863 * t871,
+    let t280_f = fma(
+        t730 * t738,
+        t738,
+        fma(t729 * t739, t739, fma(t728 * t740, t740, t279_f)),
+    );
+    let t281_f = fma(
+        t728 * t740,
+        t752,
+        fma(t727 * t741, t753, fma(t726 * t742, t754, t725 * t743 * t755)),
+    );
+    let t282_f = fma(
+        t728 * t740,
+        t764,
+        fma(t727 * t741, t765, fma(t726 * t742, t766, t725 * t743 * t767)),
+    );
+    let t283_f = fma(
+        t728 * t740,
+        t776,
+        fma(t727 * t741, t777, fma(t726 * t742, t778, t725 * t743 * t779)),
+    );
+    let t284_f = fma(
+        t728 * t740,
+        t788,
+        fma(t727 * t741, t789, fma(t726 * t742, t790, t725 * t743 * t791)),
+    );
+    let t285_f = fma(
+        t728 * t740,
+        t800,
+        fma(t727 * t741, t801, fma(t726 * t742, t802, t725 * t743 * t803)),
+    );
+    let t286_f = fma(
+        t728 * t740,
+        t812,
+        fma(t727 * t741, t813, fma(t726 * t742, t814, t725 * t743 * t815)),
+    );
+    let t287_f = fma(t655, t741, fma(t659, t742, fma(t661, t743, -s1_1)));
+    let t288_f = fma(t472, t738, fma(t552, t739, fma(t622, t740, t287_f)));
+    let t289_f = fma(t726 * t742, t826, fma(t725 * t743, t827, fma(t390, t737, t288_f)));
+    let t290_f = fma(
+        t729 * t739,
+        t823,
+        fma(t728 * t740, t824, fma(t727 * t741, t825, t289_f)),
+    );
+    let t291_f = fma(t663, t741, fma(t662, t742, fma(t658, t743, -s1_2)));
+    let t292_f = fma(t681, t738, fma(t675, t739, fma(t669, t740, t291_f)));
+    let t293_f = fma(t726 * t742, t838, fma(t725 * t743, t839, fma(t687, t737, t292_f)));
+    let t294_f = fma(
+        t729 * t739,
+        t835,
+        fma(t728 * t740, t836, fma(t727 * t741, t837, t293_f)),
+    );
+    let t295_f = fma(t664, t741, fma(t653, t742, fma(t654, t743, -s1_3)));
+    let t296_f = fma(t682, t738, fma(t676, t739, fma(t670, t740, t295_f)));
+    let t297_f = fma(t726 * t742, t850, fma(t725 * t743, t851, fma(t688, t737, t296_f)));
+    let t298_f = fma(
+        t729 * t739,
+        t847,
+        fma(t728 * t740, t848, fma(t727 * t741, t849, t297_f)),
+    );
+    let t299_f = fma(t665, t741, fma(t618, t742, fma(t619, t743, -s1_4)));
+    let t300_f = fma(t683, t738, fma(t677, t739, fma(t671, t740, t299_f)));
+    let t301_f = fma(t726 * t742, t862, fma(t725 * t743, t863, fma(t689, t737, t300_f)));
+    let t302_f = fma(
+        t729 * t739,
+        t859,
+        fma(t728 * t740, t860, fma(t727 * t741, t861, t301_f)),
+    );
+    let t303_f = fma(t666, t741, fma(t547, t742, fma(t548, t743, -s1_5)));
+    let t304_f = fma(t684, t738, fma(t678, t739, fma(t672, t740, t303_f)));
+    let t305_f = fma(t726 * t742, t874, fma(t725 * t743, t875, fma(t690, t737, t304_f)));
+    let t306_f = fma(
+        t729 * t739,
         t871,
-        fma(t862 * t872, t872, fma(t861 * t873, t873, t344_f)),
+        fma(t728 * t740, t872, fma(t727 * t741, t873, t305_f)),
     );
-    let t346_f = fma(
-        t861 * t873,
-        t885,
-        fma(t860 * t874, t886, fma(t859 * t875, t887, t858 * t876 * t888)),
+    let t307_f = fma(t667, t741, fma(t465, t742, fma(t466, t743, -s1_6)));
+    let t308_f = fma(t685, t738, fma(t679, t739, fma(t673, t740, t307_f)));
+    let t309_f = fma(t726 * t742, t886, fma(t725 * t743, t887, fma(t691, t737, t308_f)));
+    let t310_f = fma(
+        t729 * t739,
+        t883,
+        fma(t728 * t740, t884, fma(t727 * t741, t885, t309_f)),
     );
-    let t347_f = fma(
-        t861 * t873,
+    let t311_f = fma(t668, t741, fma(t383, t742, fma(t384, t743, -s1_7)));
+    let t312_f = fma(t686, t738, fma(t680, t739, fma(t674, t740, t311_f)));
+    let t313_f = fma(
+        t727 * t741,
         t897,
-        fma(t860 * t874, t898, fma(t859 * t875, t899, t858 * t876 * t900)),
+        fma(t726 * t742, t898, fma(t725 * t743, t899, t312_f)),
     );
+    let t314_f = fma(
+        t730 * t738,
+        t894,
+        fma(t729 * t739, t895, fma(t728 * t740, t896, t313_f)),
+    );
+    let t315_f = fma(
+        t727 * t753,
+        t753,
+        fma(t726 * t754, t754, fma(t725 * t755, t755, -p.q_weight[1])),
+    );
+    let t316_f = fma(
+        t730 * t750,
+        t750,
+        fma(t729 * t751, t751, fma(t728 * t752, t752, t315_f)),
+    );
+    let t317_f = fma(
+        t728 * t752,
+        t764,
+        fma(t727 * t753, t765, fma(t726 * t754, t766, t725 * t755 * t767)),
+    );
+    let t318_f = fma(
+        t728 * t752,
+        t776,
+        fma(t727 * t753, t777, fma(t726 * t754, t778, t725 * t755 * t779)),
+    );
+    let t319_f = fma(
+        t728 * t752,
+        t788,
+        fma(t727 * t753, t789, fma(t726 * t754, t790, t725 * t755 * t791)),
+    );
+    let t320_f = fma(
+        t728 * t752,
+        t800,
+        fma(t727 * t753, t801, fma(t726 * t754, t802, t725 * t755 * t803)),
+    );
+    let t321_f = fma(
+        t728 * t752,
+        t812,
+        fma(t727 * t753, t813, fma(t726 * t754, t814, t725 * t755 * t815)),
+    );
+    let t322_f = fma(t655, t753, fma(t659, t754, fma(t661, t755, -s1_2)));
+    let t323_f = fma(t472, t750, fma(t552, t751, fma(t622, t752, t322_f)));
+    let t324_f = fma(t726 * t754, t826, fma(t725 * t755, t827, fma(t390, t749, t323_f)));
+    let t325_f = fma(
+        t729 * t751,
+        t823,
+        fma(t728 * t752, t824, fma(t727 * t753, t825, t324_f)),
+    );
+    let t326_f = fma(t663, t753, fma(t662, t754, fma(t658, t755, -s2_2)));
+    let t327_f = fma(t681, t750, fma(t675, t751, fma(t669, t752, t326_f)));
+    let t328_f = fma(t726 * t754, t838, fma(t725 * t755, t839, fma(t687, t749, t327_f)));
+    let t329_f = fma(
+        t729 * t751,
+        t835,
+        fma(t728 * t752, t836, fma(t727 * t753, t837, t328_f)),
+    );
+    let t330_f = fma(t664, t753, fma(t653, t754, fma(t654, t755, -s2_3)));
+    let t331_f = fma(t682, t750, fma(t676, t751, fma(t670, t752, t330_f)));
+    let t332_f = fma(t726 * t754, t850, fma(t725 * t755, t851, fma(t688, t749, t331_f)));
+    let t333_f = fma(
+        t729 * t751,
+        t847,
+        fma(t728 * t752, t848, fma(t727 * t753, t849, t332_f)),
+    );
+    let t334_f = fma(t665, t753, fma(t618, t754, fma(t619, t755, -s2_4)));
+    let t335_f = fma(t683, t750, fma(t677, t751, fma(t671, t752, t334_f)));
+    let t336_f = fma(t726 * t754, t862, fma(t725 * t755, t863, fma(t689, t749, t335_f)));
+    let t337_f = fma(
+        t729 * t751,
+        t859,
+        fma(t728 * t752, t860, fma(t727 * t753, t861, t336_f)),
+    );
+    let t338_f = fma(t666, t753, fma(t547, t754, fma(t548, t755, -s2_5)));
+    let t339_f = fma(t684, t750, fma(t678, t751, fma(t672, t752, t338_f)));
+    let t340_f = fma(t726 * t754, t874, fma(t725 * t755, t875, fma(t690, t749, t339_f)));
+    let t341_f = fma(
+        t729 * t751,
+        t871,
+        fma(t728 * t752, t872, fma(t727 * t753, t873, t340_f)),
+    );
+    let t342_f = fma(t667, t753, fma(t465, t754, fma(t466, t755, -s2_6)));
+    let t343_f = fma(t685, t750, fma(t679, t751, fma(t673, t752, t342_f)));
+    let t344_f = fma(t726 * t754, t886, fma(t725 * t755, t887, fma(t691, t749, t343_f)));
+    let t345_f = fma(
+        t729 * t751,
+        t883,
+        fma(t728 * t752, t884, fma(t727 * t753, t885, t344_f)),
+    );
+    let t346_f = fma(t668, t753, fma(t383, t754, fma(t384, t755, -s2_7)));
+    let t347_f = fma(t686, t750, fma(t680, t751, fma(t674, t752, t346_f)));
     let t348_f = fma(
-        t861 * t873,
-        t909,
-        fma(t860 * t874, t910, fma(t859 * t875, t911, t858 * t876 * t912)),
+        t727 * t753,
+        t897,
+        fma(t726 * t754, t898, fma(t725 * t755, t899, t347_f)),
     );
     let t349_f = fma(
-        t861 * t873,
-        t921,
-        fma(t860 * t874, t922, fma(t859 * t875, t923, t858 * t876 * t924)),
+        t730 * t750,
+        t894,
+        fma(t729 * t751, t895, fma(t728 * t752, t896, t348_f)),
     );
     let t350_f = fma(
-        t861 * t873,
-        t933,
-        fma(t860 * t874, t934, fma(t859 * t875, t935, t858 * t876 * t936)),
+        t727 * t765,
+        t765,
+        fma(t726 * t766, t766, fma(t725 * t767, t767, -p.q_weight[2])),
     );
     let t351_f = fma(
-        t861 * t873,
-        t945,
-        fma(t860 * t874, t946, fma(t859 * t875, t947, t858 * t876 * t948)),
+        t730 * t762,
+        t762,
+        fma(t729 * t763, t763, fma(t728 * t764, t764, t350_f)),
     );
-    let t352_f = fma(t758, t874, fma(t787, t875, fma(t789, t876, -s1_1)));
-    let t353_f = fma(t522, t871, fma(t604, t872, fma(t685, t873, t352_f)));
-    let t354_f = fma(t859 * t875, t959, fma(t858 * t876, t960, fma(t440, t870, t353_f)));
+    let t352_f = fma(
+        t728 * t764,
+        t776,
+        fma(t727 * t765, t777, fma(t726 * t766, t778, t725 * t767 * t779)),
+    );
+    let t353_f = fma(
+        t728 * t764,
+        t788,
+        fma(t727 * t765, t789, fma(t726 * t766, t790, t725 * t767 * t791)),
+    );
+    let t354_f = fma(
+        t728 * t764,
+        t800,
+        fma(t727 * t765, t801, fma(t726 * t766, t802, t725 * t767 * t803)),
+    );
     let t355_f = fma(
-        t862 * t872,
-        t956,
-        fma(t861 * t873, t957, fma(t860 * t874, t958, t354_f)),
+        t728 * t764,
+        t812,
+        fma(t727 * t765, t813, fma(t726 * t766, t814, t725 * t767 * t815)),
     );
-    let t356_f = fma(t796, t874, fma(t790, t875, fma(t786, t876, -s1_2)));
-    let t357_f = fma(t814, t871, fma(t808, t872, fma(t802, t873, t356_f)));
-    let t358_f = fma(t859 * t875, t971, fma(t858 * t876, t972, fma(t820, t870, t357_f)));
+    let t356_f = fma(t655, t765, fma(t659, t766, fma(t661, t767, -s1_3)));
+    let t357_f = fma(t472, t762, fma(t552, t763, fma(t622, t764, t356_f)));
+    let t358_f = fma(t726 * t766, t826, fma(t725 * t767, t827, fma(t390, t761, t357_f)));
     let t359_f = fma(
-        t862 * t872,
-        t968,
-        fma(t861 * t873, t969, fma(t860 * t874, t970, t358_f)),
+        t729 * t763,
+        t823,
+        fma(t728 * t764, t824, fma(t727 * t765, t825, t358_f)),
     );
-    let t360_f = fma(t797, t874, fma(t791, t875, fma(t755, t876, -s1_3)));
-    let t361_f = fma(t815, t871, fma(t809, t872, fma(t803, t873, t360_f)));
-    let t362_f = fma(t859 * t875, t983, fma(t858 * t876, t984, fma(t821, t870, t361_f)));
+    let t360_f = fma(t663, t765, fma(t662, t766, fma(t658, t767, -s2_3)));
+    let t361_f = fma(t681, t762, fma(t675, t763, fma(t669, t764, t360_f)));
+    let t362_f = fma(t726 * t766, t838, fma(t725 * t767, t839, fma(t687, t761, t361_f)));
     let t363_f = fma(
-        t862 * t872,
-        t980,
-        fma(t861 * t873, t981, fma(t860 * t874, t982, t362_f)),
+        t729 * t763,
+        t835,
+        fma(t728 * t764, t836, fma(t727 * t765, t837, t362_f)),
     );
-    let t364_f = fma(t798, t874, fma(t792, t875, fma(t680, t876, -s1_4)));
-    let t365_f = fma(t816, t871, fma(t810, t872, fma(t804, t873, t364_f)));
-    let t366_f = fma(t859 * t875, t995, fma(t858 * t876, t996, fma(t822, t870, t365_f)));
+    let t364_f = fma(t664, t765, fma(t653, t766, fma(t654, t767, -s3_3)));
+    let t365_f = fma(t682, t762, fma(t676, t763, fma(t670, t764, t364_f)));
+    let t366_f = fma(t726 * t766, t850, fma(t725 * t767, t851, fma(t688, t761, t365_f)));
     let t367_f = fma(
-        t862 * t872,
-        t992,
-        fma(t861 * t873, t993, fma(t860 * t874, t994, t366_f)),
+        t729 * t763,
+        t847,
+        fma(t728 * t764, t848, fma(t727 * t765, t849, t366_f)),
     );
-    let t368_f = fma(t799, t874, fma(t793, t875, fma(t598, t876, -s1_5)));
-    let t369_f = fma(t817, t871, fma(t811, t872, fma(t805, t873, t368_f)));
-    let t370_f = fma(
-        t859 * t875,
-        t1007,
-        fma(t858 * t876, t1008, fma(t823, t870, t369_f)),
-    );
+    let t368_f = fma(t665, t765, fma(t618, t766, fma(t619, t767, -s3_4)));
+    let t369_f = fma(t683, t762, fma(t677, t763, fma(t671, t764, t368_f)));
+    let t370_f = fma(t726 * t766, t862, fma(t725 * t767, t863, fma(t689, t761, t369_f)));
     let t371_f = fma(
-        t862 * t872,
-        t1004,
-        fma(t861 * t873, t1005, fma(t860 * t874, t1006, t370_f)),
+        t729 * t763,
+        t859,
+        fma(t728 * t764, t860, fma(t727 * t765, t861, t370_f)),
     );
-    let t372_f = fma(t800, t874, fma(t794, t875, fma(t516, t876, -s1_6)));
-    let t373_f = fma(t818, t871, fma(t812, t872, fma(t806, t873, t372_f)));
-    let t374_f = fma(
-        t859 * t875,
-        t1019,
-        fma(t858 * t876, t1020, fma(t824, t870, t373_f)),
-    );
+    let t372_f = fma(t666, t765, fma(t547, t766, fma(t548, t767, -s3_5)));
+    let t373_f = fma(t684, t762, fma(t678, t763, fma(t672, t764, t372_f)));
+    let t374_f = fma(t726 * t766, t874, fma(t725 * t767, t875, fma(t690, t761, t373_f)));
     let t375_f = fma(
-        t862 * t872,
-        t1016,
-        fma(t861 * t873, t1017, fma(t860 * t874, t1018, t374_f)),
+        t729 * t763,
+        t871,
+        fma(t728 * t764, t872, fma(t727 * t765, t873, t374_f)),
     );
-    let t376_f = fma(t801, t874, fma(t795, t875, fma(t434, t876, -s1_7)));
-    let t377_f = fma(t819, t871, fma(t813, t872, fma(t807, t873, t376_f)));
-    let t378_f = fma(
-        t860 * t874,
-        t1030,
-        fma(t859 * t875, t1031, fma(t858 * t876, t1032, t377_f)),
-    );
+    let t376_f = fma(t667, t765, fma(t465, t766, fma(t466, t767, -s3_6)));
+    let t377_f = fma(t685, t762, fma(t679, t763, fma(t673, t764, t376_f)));
+    let t378_f = fma(t726 * t766, t886, fma(t725 * t767, t887, fma(t691, t761, t377_f)));
     let t379_f = fma(
-        t863 * t871,
-        t1027,
-        fma(t862 * t872, t1028, fma(t861 * t873, t1029, t378_f)),
-    );
-    let t380_f = fma(
-        t860 * t886,
-        t886,
-        fma(t859 * t887, t887, fma(t858 * t888, t888, -p.q_weight[1])),
-    );
-    let t381_f = fma(
-        t863 * t883,
+        t729 * t763,
         t883,
-        fma(t862 * t884, t884, fma(t861 * t885, t885, t380_f)),
+        fma(t728 * t764, t884, fma(t727 * t765, t885, t378_f)),
     );
+    let t380_f = fma(t668, t765, fma(t383, t766, fma(t384, t767, -s3_7)));
+    let t381_f = fma(t686, t762, fma(t680, t763, fma(t674, t764, t380_f)));
     let t382_f = fma(
-        t861 * t885,
+        t727 * t765,
         t897,
-        fma(t860 * t886, t898, fma(t859 * t887, t899, t858 * t888 * t900)),
+        fma(t726 * t766, t898, fma(t725 * t767, t899, t381_f)),
     );
     let t383_f = fma(
-        t861 * t885,
-        t909,
-        fma(t860 * t886, t910, fma(t859 * t887, t911, t858 * t888 * t912)),
+        t730 * t762,
+        t894,
+        fma(t729 * t763, t895, fma(t728 * t764, t896, t382_f)),
     );
     let t384_f = fma(
-        t861 * t885,
-        t921,
-        fma(t860 * t886, t922, fma(t859 * t887, t923, t858 * t888 * t924)),
+        t727 * t777,
+        t777,
+        fma(t726 * t778, t778, fma(t725 * t779, t779, -p.q_weight[3])),
     );
     let t385_f = fma(
-        t861 * t885,
-        t933,
-        fma(t860 * t886, t934, fma(t859 * t887, t935, t858 * t888 * t936)),
+        t730 * t774,
+        t774,
+        fma(t729 * t775, t775, fma(t728 * t776, t776, t384_f)),
     );
     let t386_f = fma(
-        t861 * t885,
-        t945,
-        fma(t860 * t886, t946, fma(t859 * t887, t947, t858 * t888 * t948)),
+        t728 * t776,
+        t788,
+        fma(t727 * t777, t789, fma(t726 * t778, t790, t725 * t779 * t791)),
     );
-    let t387_f = fma(t758, t886, fma(t787, t887, fma(t789, t888, -s1_2)));
-    let t388_f = fma(t522, t883, fma(t604, t884, fma(t685, t885, t387_f)));
-    let t389_f = fma(t859 * t887, t959, fma(t858 * t888, t960, fma(t440, t882, t388_f)));
-    let t390_f = fma(
-        t862 * t884,
-        t956,
-        fma(t861 * t885, t957, fma(t860 * t886, t958, t389_f)),
+    let t387_f = fma(
+        t728 * t776,
+        t800,
+        fma(t727 * t777, t801, fma(t726 * t778, t802, t725 * t779 * t803)),
     );
-    let t391_f = fma(t796, t886, fma(t790, t887, fma(t786, t888, -s2_2)));
-    let t392_f = fma(t814, t883, fma(t808, t884, fma(t802, t885, t391_f)));
-    let t393_f = fma(t859 * t887, t971, fma(t858 * t888, t972, fma(t820, t882, t392_f)));
-    let t394_f = fma(
-        t862 * t884,
-        t968,
-        fma(t861 * t885, t969, fma(t860 * t886, t970, t393_f)),
+    let t388_f = fma(
+        t728 * t776,
+        t812,
+        fma(t727 * t777, t813, fma(t726 * t778, t814, t725 * t779 * t815)),
     );
-    let t395_f = fma(t797, t886, fma(t791, t887, fma(t755, t888, -s2_3)));
-    let t396_f = fma(t815, t883, fma(t809, t884, fma(t803, t885, t395_f)));
-    let t397_f = fma(t859 * t887, t983, fma(t858 * t888, t984, fma(t821, t882, t396_f)));
-    let t398_f = fma(
-        t862 * t884,
-        t980,
-        fma(t861 * t885, t981, fma(t860 * t886, t982, t397_f)),
+    let t389_f = fma(t655, t777, fma(t659, t778, fma(t661, t779, -s1_4)));
+    let t390_f = fma(t472, t774, fma(t552, t775, fma(t622, t776, t389_f)));
+    let t391_f = fma(t726 * t778, t826, fma(t725 * t779, t827, fma(t390, t773, t390_f)));
+    let t392_f = fma(
+        t729 * t775,
+        t823,
+        fma(t728 * t776, t824, fma(t727 * t777, t825, t391_f)),
     );
-    let t399_f = fma(t798, t886, fma(t792, t887, fma(t680, t888, -s2_4)));
-    let t400_f = fma(t816, t883, fma(t810, t884, fma(t804, t885, t399_f)));
-    let t401_f = fma(t859 * t887, t995, fma(t858 * t888, t996, fma(t822, t882, t400_f)));
-    let t402_f = fma(
-        t862 * t884,
-        t992,
-        fma(t861 * t885, t993, fma(t860 * t886, t994, t401_f)),
+    let t393_f = fma(t663, t777, fma(t662, t778, fma(t658, t779, -s2_4)));
+    let t394_f = fma(t681, t774, fma(t675, t775, fma(t669, t776, t393_f)));
+    let t395_f = fma(t726 * t778, t838, fma(t725 * t779, t839, fma(t687, t773, t394_f)));
+    let t396_f = fma(
+        t729 * t775,
+        t835,
+        fma(t728 * t776, t836, fma(t727 * t777, t837, t395_f)),
     );
-    let t403_f = fma(t799, t886, fma(t793, t887, fma(t598, t888, -s2_5)));
-    let t404_f = fma(t817, t883, fma(t811, t884, fma(t805, t885, t403_f)));
-    let t405_f = fma(
-        t859 * t887,
-        t1007,
-        fma(t858 * t888, t1008, fma(t823, t882, t404_f)),
+    let t397_f = fma(t664, t777, fma(t653, t778, fma(t654, t779, -s3_4)));
+    let t398_f = fma(t682, t774, fma(t676, t775, fma(t670, t776, t397_f)));
+    let t399_f = fma(t726 * t778, t850, fma(t725 * t779, t851, fma(t688, t773, t398_f)));
+    let t400_f = fma(
+        t729 * t775,
+        t847,
+        fma(t728 * t776, t848, fma(t727 * t777, t849, t399_f)),
     );
-    let t406_f = fma(
-        t862 * t884,
-        t1004,
-        fma(t861 * t885, t1005, fma(t860 * t886, t1006, t405_f)),
+    let t401_f = fma(t665, t777, fma(t618, t778, fma(t619, t779, -s4_4)));
+    let t402_f = fma(t683, t774, fma(t677, t775, fma(t671, t776, t401_f)));
+    let t403_f = fma(t726 * t778, t862, fma(t725 * t779, t863, fma(t689, t773, t402_f)));
+    let t404_f = fma(
+        t729 * t775,
+        t859,
+        fma(t728 * t776, t860, fma(t727 * t777, t861, t403_f)),
     );
-    let t407_f = fma(t800, t886, fma(t794, t887, fma(t516, t888, -s2_6)));
-    let t408_f = fma(t818, t883, fma(t812, t884, fma(t806, t885, t407_f)));
-    let t409_f = fma(
-        t859 * t887,
-        t1019,
-        fma(t858 * t888, t1020, fma(t824, t882, t408_f)),
+    let t405_f = fma(t666, t777, fma(t547, t778, fma(t548, t779, -s4_5)));
+    let t406_f = fma(t684, t774, fma(t678, t775, fma(t672, t776, t405_f)));
+    let t407_f = fma(t726 * t778, t874, fma(t725 * t779, t875, fma(t690, t773, t406_f)));
+    let t408_f = fma(
+        t729 * t775,
+        t871,
+        fma(t728 * t776, t872, fma(t727 * t777, t873, t407_f)),
     );
-    let t410_f = fma(
-        t862 * t884,
-        t1016,
-        fma(t861 * t885, t1017, fma(t860 * t886, t1018, t409_f)),
+    let t409_f = fma(t667, t777, fma(t465, t778, fma(t466, t779, -s4_6)));
+    let t410_f = fma(t685, t774, fma(t679, t775, fma(t673, t776, t409_f)));
+    let t411_f = fma(t726 * t778, t886, fma(t725 * t779, t887, fma(t691, t773, t410_f)));
+    let t412_f = fma(
+        t729 * t775,
+        t883,
+        fma(t728 * t776, t884, fma(t727 * t777, t885, t411_f)),
     );
-    let t411_f = fma(t801, t886, fma(t795, t887, fma(t434, t888, -s2_7)));
-    let t412_f = fma(t819, t883, fma(t813, t884, fma(t807, t885, t411_f)));
-    let t413_f = fma(
-        t860 * t886,
-        t1030,
-        fma(t859 * t887, t1031, fma(t858 * t888, t1032, t412_f)),
-    );
-    let t414_f = fma(
-        t863 * t883,
-        t1027,
-        fma(t862 * t884, t1028, fma(t861 * t885, t1029, t413_f)),
-    );
+    let t413_f = fma(t668, t777, fma(t383, t778, fma(t384, t779, -s4_7)));
+    let t414_f = fma(t686, t774, fma(t680, t775, fma(t674, t776, t413_f)));
     let t415_f = fma(
-        t860 * t898,
-        t898,
-        fma(t859 * t899, t899, fma(t858 * t900, t900, -p.q_weight[2])),
+        t727 * t777,
+        t897,
+        fma(t726 * t778, t898, fma(t725 * t779, t899, t414_f)),
     );
     let t416_f = fma(
-        t863 * t895,
-        t895,
-        fma(t862 * t896, t896, fma(t861 * t897, t897, t415_f)),
+        t730 * t774,
+        t894,
+        fma(t729 * t775, t895, fma(t728 * t776, t896, t415_f)),
     );
     let t417_f = fma(
-        t861 * t897,
-        t909,
-        fma(t860 * t898, t910, fma(t859 * t899, t911, t858 * t900 * t912)),
+        t727 * t789,
+        t789,
+        fma(t726 * t790, t790, fma(t725 * t791, t791, -p.q_weight[4])),
     );
     let t418_f = fma(
-        t861 * t897,
-        t921,
-        fma(t860 * t898, t922, fma(t859 * t899, t923, t858 * t900 * t924)),
+        t730 * t786,
+        t786,
+        fma(t729 * t787, t787, fma(t728 * t788, t788, t417_f)),
     );
     let t419_f = fma(
-        t861 * t897,
-        t933,
-        fma(t860 * t898, t934, fma(t859 * t899, t935, t858 * t900 * t936)),
+        t728 * t788,
+        t800,
+        fma(t727 * t789, t801, fma(t726 * t790, t802, t725 * t791 * t803)),
     );
     let t420_f = fma(
-        t861 * t897,
-        t945,
-        fma(t860 * t898, t946, fma(t859 * t899, t947, t858 * t900 * t948)),
+        t728 * t788,
+        t812,
+        fma(t727 * t789, t813, fma(t726 * t790, t814, t725 * t791 * t815)),
     );
-    let t421_f = fma(t758, t898, fma(t787, t899, fma(t789, t900, -s1_3)));
-    let t422_f = fma(t522, t895, fma(t604, t896, fma(t685, t897, t421_f)));
-    let t423_f = fma(t859 * t899, t959, fma(t858 * t900, t960, fma(t440, t894, t422_f)));
+    let t421_f = fma(t655, t789, fma(t659, t790, fma(t661, t791, -s1_5)));
+    let t422_f = fma(t472, t786, fma(t552, t787, fma(t622, t788, t421_f)));
+    let t423_f = fma(t726 * t790, t826, fma(t725 * t791, t827, fma(t390, t785, t422_f)));
     let t424_f = fma(
-        t862 * t896,
-        t956,
-        fma(t861 * t897, t957, fma(t860 * t898, t958, t423_f)),
+        t729 * t787,
+        t823,
+        fma(t728 * t788, t824, fma(t727 * t789, t825, t423_f)),
     );
-    let t425_f = fma(t796, t898, fma(t790, t899, fma(t786, t900, -s2_3)));
-    let t426_f = fma(t814, t895, fma(t808, t896, fma(t802, t897, t425_f)));
-    let t427_f = fma(t859 * t899, t971, fma(t858 * t900, t972, fma(t820, t894, t426_f)));
+    let t425_f = fma(t663, t789, fma(t662, t790, fma(t658, t791, -s2_5)));
+    let t426_f = fma(t681, t786, fma(t675, t787, fma(t669, t788, t425_f)));
+    let t427_f = fma(t726 * t790, t838, fma(t725 * t791, t839, fma(t687, t785, t426_f)));
     let t428_f = fma(
-        t862 * t896,
-        t968,
-        fma(t861 * t897, t969, fma(t860 * t898, t970, t427_f)),
+        t729 * t787,
+        t835,
+        fma(t728 * t788, t836, fma(t727 * t789, t837, t427_f)),
     );
-    let t429_f = fma(t797, t898, fma(t791, t899, fma(t755, t900, -s3_3)));
-    let t430_f = fma(t815, t895, fma(t809, t896, fma(t803, t897, t429_f)));
-    let t431_f = fma(t859 * t899, t983, fma(t858 * t900, t984, fma(t821, t894, t430_f)));
+    let t429_f = fma(t664, t789, fma(t653, t790, fma(t654, t791, -s3_5)));
+    let t430_f = fma(t682, t786, fma(t676, t787, fma(t670, t788, t429_f)));
+    let t431_f = fma(t726 * t790, t850, fma(t725 * t791, t851, fma(t688, t785, t430_f)));
     let t432_f = fma(
-        t862 * t896,
-        t980,
-        fma(t861 * t897, t981, fma(t860 * t898, t982, t431_f)),
+        t729 * t787,
+        t847,
+        fma(t728 * t788, t848, fma(t727 * t789, t849, t431_f)),
     );
-    let t433_f = fma(t798, t898, fma(t792, t899, fma(t680, t900, -s3_4)));
-    let t434_f = fma(t816, t895, fma(t810, t896, fma(t804, t897, t433_f)));
-    let t435_f = fma(t859 * t899, t995, fma(t858 * t900, t996, fma(t822, t894, t434_f)));
+    let t433_f = fma(t665, t789, fma(t618, t790, fma(t619, t791, -s4_5)));
+    let t434_f = fma(t683, t786, fma(t677, t787, fma(t671, t788, t433_f)));
+    let t435_f = fma(t726 * t790, t862, fma(t725 * t791, t863, fma(t689, t785, t434_f)));
     let t436_f = fma(
-        t862 * t896,
-        t992,
-        fma(t861 * t897, t993, fma(t860 * t898, t994, t435_f)),
+        t729 * t787,
+        t859,
+        fma(t728 * t788, t860, fma(t727 * t789, t861, t435_f)),
     );
-    let t437_f = fma(t799, t898, fma(t793, t899, fma(t598, t900, -s3_5)));
-    let t438_f = fma(t817, t895, fma(t811, t896, fma(t805, t897, t437_f)));
-    let t439_f = fma(
-        t859 * t899,
-        t1007,
-        fma(t858 * t900, t1008, fma(t823, t894, t438_f)),
-    );
+    let t437_f = fma(t666, t789, fma(t547, t790, fma(t548, t791, -s5_5)));
+    let t438_f = fma(t684, t786, fma(t678, t787, fma(t672, t788, t437_f)));
+    let t439_f = fma(t726 * t790, t874, fma(t725 * t791, t875, fma(t690, t785, t438_f)));
     let t440_f = fma(
-        t862 * t896,
-        t1004,
-        fma(t861 * t897, t1005, fma(t860 * t898, t1006, t439_f)),
+        t729 * t787,
+        t871,
+        fma(t728 * t788, t872, fma(t727 * t789, t873, t439_f)),
     );
-    let t441_f = fma(t800, t898, fma(t794, t899, fma(t516, t900, -s3_6)));
-    let t442_f = fma(t818, t895, fma(t812, t896, fma(t806, t897, t441_f)));
-    let t443_f = fma(
-        t859 * t899,
-        t1019,
-        fma(t858 * t900, t1020, fma(t824, t894, t442_f)),
-    );
+    let t441_f = fma(t667, t789, fma(t465, t790, fma(t466, t791, -s5_6)));
+    let t442_f = fma(t685, t786, fma(t679, t787, fma(t673, t788, t441_f)));
+    let t443_f = fma(t726 * t790, t886, fma(t725 * t791, t887, fma(t691, t785, t442_f)));
     let t444_f = fma(
-        t862 * t896,
-        t1016,
-        fma(t861 * t897, t1017, fma(t860 * t898, t1018, t443_f)),
+        t729 * t787,
+        t883,
+        fma(t728 * t788, t884, fma(t727 * t789, t885, t443_f)),
     );
-    let t445_f = fma(t801, t898, fma(t795, t899, fma(t434, t900, -s3_7)));
-    let t446_f = fma(t819, t895, fma(t813, t896, fma(t807, t897, t445_f)));
+    let t445_f = fma(t668, t789, fma(t383, t790, fma(t384, t791, -s5_7)));
+    let t446_f = fma(t686, t786, fma(t680, t787, fma(t674, t788, t445_f)));
     let t447_f = fma(
-        t860 * t898,
-        t1030,
-        fma(t859 * t899, t1031, fma(t858 * t900, t1032, t446_f)),
+        t727 * t789,
+        t897,
+        fma(t726 * t790, t898, fma(t725 * t791, t899, t446_f)),
     );
     let t448_f = fma(
-        t863 * t895,
-        t1027,
-        fma(t862 * t896, t1028, fma(t861 * t897, t1029, t447_f)),
+        t730 * t786,
+        t894,
+        fma(t729 * t787, t895, fma(t728 * t788, t896, t447_f)),
     );
     let t449_f = fma(
-        t860 * t910,
-        t910,
-        fma(t859 * t911, t911, fma(t858 * t912, t912, -p.q_weight[3])),
+        t727 * t801,
+        t801,
+        fma(t726 * t802, t802, fma(t725 * t803, t803, -p.q_weight[5])),
     );
     let t450_f = fma(
-        t863 * t907,
-        t907,
-        fma(t862 * t908, t908, fma(t861 * t909, t909, t449_f)),
+        t730 * t798,
+        t798,
+        fma(t729 * t799, t799, fma(t728 * t800, t800, t449_f)),
     );
     let t451_f = fma(
-        t861 * t909,
-        t921,
-        fma(t860 * t910, t922, fma(t859 * t911, t923, t858 * t912 * t924)),
+        t728 * t800,
+        t812,
+        fma(t727 * t801, t813, fma(t726 * t802, t814, t725 * t803 * t815)),
     );
-    let t452_f = fma(
-        t861 * t909,
-        t933,
-        fma(t860 * t910, t934, fma(t859 * t911, t935, t858 * t912 * t936)),
+    let t452_f = fma(t655, t801, fma(t659, t802, fma(t661, t803, -s1_6)));
+    let t453_f = fma(t472, t798, fma(t552, t799, fma(t622, t800, t452_f)));
+    let t454_f = fma(t726 * t802, t826, fma(t725 * t803, t827, fma(t390, t797, t453_f)));
+    let t455_f = fma(
+        t729 * t799,
+        t823,
+        fma(t728 * t800, t824, fma(t727 * t801, t825, t454_f)),
     );
-    let t453_f = fma(
-        t861 * t909,
-        t945,
-        fma(t860 * t910, t946, fma(t859 * t911, t947, t858 * t912 * t948)),
+    let t456_f = fma(t663, t801, fma(t662, t802, fma(t658, t803, -s2_6)));
+    let t457_f = fma(t681, t798, fma(t675, t799, fma(t669, t800, t456_f)));
+    let t458_f = fma(t726 * t802, t838, fma(t725 * t803, t839, fma(t687, t797, t457_f)));
+    let t459_f = fma(
+        t729 * t799,
+        t835,
+        fma(t728 * t800, t836, fma(t727 * t801, t837, t458_f)),
     );
-    let t454_f = fma(t758, t910, fma(t787, t911, fma(t789, t912, -s1_4)));
-    let t455_f = fma(t522, t907, fma(t604, t908, fma(t685, t909, t454_f)));
-    let t456_f = fma(t859 * t911, t959, fma(t858 * t912, t960, fma(t440, t906, t455_f)));
-    let t457_f = fma(
-        t862 * t908,
-        t956,
-        fma(t861 * t909, t957, fma(t860 * t910, t958, t456_f)),
+    let t460_f = fma(t664, t801, fma(t653, t802, fma(t654, t803, -s3_6)));
+    let t461_f = fma(t682, t798, fma(t676, t799, fma(t670, t800, t460_f)));
+    let t462_f = fma(t726 * t802, t850, fma(t725 * t803, t851, fma(t688, t797, t461_f)));
+    let t463_f = fma(
+        t729 * t799,
+        t847,
+        fma(t728 * t800, t848, fma(t727 * t801, t849, t462_f)),
     );
-    let t458_f = fma(t796, t910, fma(t790, t911, fma(t786, t912, -s2_4)));
-    let t459_f = fma(t814, t907, fma(t808, t908, fma(t802, t909, t458_f)));
-    let t460_f = fma(t859 * t911, t971, fma(t858 * t912, t972, fma(t820, t906, t459_f)));
-    let t461_f = fma(
-        t862 * t908,
-        t968,
-        fma(t861 * t909, t969, fma(t860 * t910, t970, t460_f)),
+    let t464_f = fma(t665, t801, fma(t618, t802, fma(t619, t803, -s4_6)));
+    let t465_f = fma(t683, t798, fma(t677, t799, fma(t671, t800, t464_f)));
+    let t466_f = fma(t726 * t802, t862, fma(t725 * t803, t863, fma(t689, t797, t465_f)));
+    let t467_f = fma(
+        t729 * t799,
+        t859,
+        fma(t728 * t800, t860, fma(t727 * t801, t861, t466_f)),
     );
-    let t462_f = fma(t797, t910, fma(t791, t911, fma(t755, t912, -s3_4)));
-    let t463_f = fma(t815, t907, fma(t809, t908, fma(t803, t909, t462_f)));
-    let t464_f = fma(t859 * t911, t983, fma(t858 * t912, t984, fma(t821, t906, t463_f)));
-    let t465_f = fma(
-        t862 * t908,
-        t980,
-        fma(t861 * t909, t981, fma(t860 * t910, t982, t464_f)),
+    let t468_f = fma(t666, t801, fma(t547, t802, fma(t548, t803, -s5_6)));
+    let t469_f = fma(t684, t798, fma(t678, t799, fma(t672, t800, t468_f)));
+    let t470_f = fma(t726 * t802, t874, fma(t725 * t803, t875, fma(t690, t797, t469_f)));
+    let t471_f = fma(
+        t729 * t799,
+        t871,
+        fma(t728 * t800, t872, fma(t727 * t801, t873, t470_f)),
     );
-    let t466_f = fma(t798, t910, fma(t792, t911, fma(t680, t912, -s4_4)));
-    let t467_f = fma(t816, t907, fma(t810, t908, fma(t804, t909, t466_f)));
-    let t468_f = fma(t859 * t911, t995, fma(t858 * t912, t996, fma(t822, t906, t467_f)));
-    let t469_f = fma(
-        t862 * t908,
-        t992,
-        fma(t861 * t909, t993, fma(t860 * t910, t994, t468_f)),
+    let t472_f = fma(t667, t801, fma(t465, t802, fma(t466, t803, -s6_6)));
+    let t473_f = fma(t685, t798, fma(t679, t799, fma(t673, t800, t472_f)));
+    let t474_f = fma(t726 * t802, t886, fma(t725 * t803, t887, fma(t691, t797, t473_f)));
+    let t475_f = fma(
+        t729 * t799,
+        t883,
+        fma(t728 * t800, t884, fma(t727 * t801, t885, t474_f)),
     );
-    let t470_f = fma(t799, t910, fma(t793, t911, fma(t598, t912, -s4_5)));
-    let t471_f = fma(t817, t907, fma(t811, t908, fma(t805, t909, t470_f)));
-    let t472_f = fma(
-        t859 * t911,
-        t1007,
-        fma(t858 * t912, t1008, fma(t823, t906, t471_f)),
+    let t476_f = fma(t668, t801, fma(t383, t802, fma(t384, t803, -s6_7)));
+    let t477_f = fma(t686, t798, fma(t680, t799, fma(t674, t800, t476_f)));
+    let t478_f = fma(
+        t727 * t801,
+        t897,
+        fma(t726 * t802, t898, fma(t725 * t803, t899, t477_f)),
     );
-    let t473_f = fma(
-        t862 * t908,
-        t1004,
-        fma(t861 * t909, t1005, fma(t860 * t910, t1006, t472_f)),
+    let t479_f = fma(
+        t730 * t798,
+        t894,
+        fma(t729 * t799, t895, fma(t728 * t800, t896, t478_f)),
     );
-    let t474_f = fma(t800, t910, fma(t794, t911, fma(t516, t912, -s4_6)));
-    let t475_f = fma(t818, t907, fma(t812, t908, fma(t806, t909, t474_f)));
-    let t476_f = fma(
-        t859 * t911,
-        t1019,
-        fma(t858 * t912, t1020, fma(t824, t906, t475_f)),
-    );
-    let t477_f = fma(
-        t862 * t908,
-        t1016,
-        fma(t861 * t909, t1017, fma(t860 * t910, t1018, t476_f)),
-    );
-    let t478_f = fma(t801, t910, fma(t795, t911, fma(t434, t912, -s4_7)));
-    let t479_f = fma(t819, t907, fma(t813, t908, fma(t807, t909, t478_f)));
     let t480_f = fma(
-        t860 * t910,
-        t1030,
-        fma(t859 * t911, t1031, fma(t858 * t912, t1032, t479_f)),
+        t727 * t813,
+        t813,
+        fma(t726 * t814, t814, fma(t725 * t815, t815, -p.q_weight[6])),
     );
     let t481_f = fma(
-        t863 * t907,
-        t1027,
-        fma(t862 * t908, t1028, fma(t861 * t909, t1029, t480_f)),
+        t730 * t810,
+        t810,
+        fma(t729 * t811, t811, fma(t728 * t812, t812, t480_f)),
     );
-    let t482_f = fma(
-        t860 * t922,
-        t922,
-        fma(t859 * t923, t923, fma(t858 * t924, t924, -p.q_weight[4])),
-    );
-    let t483_f = fma(
-        t863 * t919,
-        t919,
-        fma(t862 * t920, t920, fma(t861 * t921, t921, t482_f)),
-    );
-    let t484_f = fma(
-        t861 * t921,
-        t933,
-        fma(t860 * t922, t934, fma(t859 * t923, t935, t858 * t924 * t936)),
-    );
+    let t482_f = fma(t655, t813, fma(t659, t814, fma(t661, t815, -s1_7)));
+    let t483_f = fma(t472, t810, fma(t552, t811, fma(t622, t812, t482_f)));
+    let t484_f = fma(t726 * t814, t826, fma(t725 * t815, t827, fma(t390, t809, t483_f)));
     let t485_f = fma(
-        t861 * t921,
-        t945,
-        fma(t860 * t922, t946, fma(t859 * t923, t947, t858 * t924 * t948)),
+        t729 * t811,
+        t823,
+        fma(t728 * t812, t824, fma(t727 * t813, t825, t484_f)),
     );
-    let t486_f = fma(t758, t922, fma(t787, t923, fma(t789, t924, -s1_5)));
-    let t487_f = fma(t522, t919, fma(t604, t920, fma(t685, t921, t486_f)));
-    let t488_f = fma(t859 * t923, t959, fma(t858 * t924, t960, fma(t440, t918, t487_f)));
+    let t486_f = fma(t663, t813, fma(t662, t814, fma(t658, t815, -s2_7)));
+    let t487_f = fma(t681, t810, fma(t675, t811, fma(t669, t812, t486_f)));
+    let t488_f = fma(t726 * t814, t838, fma(t725 * t815, t839, fma(t687, t809, t487_f)));
     let t489_f = fma(
-        t862 * t920,
-        t956,
-        fma(t861 * t921, t957, fma(t860 * t922, t958, t488_f)),
+        t729 * t811,
+        t835,
+        fma(t728 * t812, t836, fma(t727 * t813, t837, t488_f)),
     );
-    let t490_f = fma(t796, t922, fma(t790, t923, fma(t786, t924, -s2_5)));
-    let t491_f = fma(t814, t919, fma(t808, t920, fma(t802, t921, t490_f)));
-    let t492_f = fma(t859 * t923, t971, fma(t858 * t924, t972, fma(t820, t918, t491_f)));
+    let t490_f = fma(t664, t813, fma(t653, t814, fma(t654, t815, -s3_7)));
+    let t491_f = fma(t682, t810, fma(t676, t811, fma(t670, t812, t490_f)));
+    let t492_f = fma(t726 * t814, t850, fma(t725 * t815, t851, fma(t688, t809, t491_f)));
     let t493_f = fma(
-        t862 * t920,
-        t968,
-        fma(t861 * t921, t969, fma(t860 * t922, t970, t492_f)),
+        t729 * t811,
+        t847,
+        fma(t728 * t812, t848, fma(t727 * t813, t849, t492_f)),
     );
-    let t494_f = fma(t797, t922, fma(t791, t923, fma(t755, t924, -s3_5)));
-    let t495_f = fma(t815, t919, fma(t809, t920, fma(t803, t921, t494_f)));
-    let t496_f = fma(t859 * t923, t983, fma(t858 * t924, t984, fma(t821, t918, t495_f)));
+    let t494_f = fma(t665, t813, fma(t618, t814, fma(t619, t815, -s4_7)));
+    let t495_f = fma(t683, t810, fma(t677, t811, fma(t671, t812, t494_f)));
+    let t496_f = fma(t726 * t814, t862, fma(t725 * t815, t863, fma(t689, t809, t495_f)));
     let t497_f = fma(
-        t862 * t920,
-        t980,
-        fma(t861 * t921, t981, fma(t860 * t922, t982, t496_f)),
+        t729 * t811,
+        t859,
+        fma(t728 * t812, t860, fma(t727 * t813, t861, t496_f)),
     );
-    let t498_f = fma(t798, t922, fma(t792, t923, fma(t680, t924, -s4_5)));
-    let t499_f = fma(t816, t919, fma(t810, t920, fma(t804, t921, t498_f)));
-    let t500_f = fma(t859 * t923, t995, fma(t858 * t924, t996, fma(t822, t918, t499_f)));
+    let t498_f = fma(t666, t813, fma(t547, t814, fma(t548, t815, -s5_7)));
+    let t499_f = fma(t684, t810, fma(t678, t811, fma(t672, t812, t498_f)));
+    let t500_f = fma(t726 * t814, t874, fma(t725 * t815, t875, fma(t690, t809, t499_f)));
     let t501_f = fma(
-        t862 * t920,
-        t992,
-        fma(t861 * t921, t993, fma(t860 * t922, t994, t500_f)),
+        t729 * t811,
+        t871,
+        fma(t728 * t812, t872, fma(t727 * t813, t873, t500_f)),
     );
-    let t502_f = fma(t799, t922, fma(t793, t923, fma(t598, t924, -s5_5)));
-    let t503_f = fma(t817, t919, fma(t811, t920, fma(t805, t921, t502_f)));
-    let t504_f = fma(
-        t859 * t923,
-        t1007,
-        fma(t858 * t924, t1008, fma(t823, t918, t503_f)),
-    );
+    let t502_f = fma(t667, t813, fma(t465, t814, fma(t466, t815, -s6_7)));
+    let t503_f = fma(t685, t810, fma(t679, t811, fma(t673, t812, t502_f)));
+    let t504_f = fma(t726 * t814, t886, fma(t725 * t815, t887, fma(t691, t809, t503_f)));
     let t505_f = fma(
-        t862 * t920,
-        t1004,
-        fma(t861 * t921, t1005, fma(t860 * t922, t1006, t504_f)),
+        t729 * t811,
+        t883,
+        fma(t728 * t812, t884, fma(t727 * t813, t885, t504_f)),
     );
-    let t506_f = fma(t800, t922, fma(t794, t923, fma(t516, t924, -s5_6)));
-    let t507_f = fma(t818, t919, fma(t812, t920, fma(t806, t921, t506_f)));
+    let t506_f = fma(t668, t813, fma(t383, t814, fma(t384, t815, -s7_7)));
+    let t507_f = fma(t686, t810, fma(t680, t811, fma(t674, t812, t506_f)));
     let t508_f = fma(
-        t859 * t923,
-        t1019,
-        fma(t858 * t924, t1020, fma(t824, t918, t507_f)),
+        t727 * t813,
+        t897,
+        fma(t726 * t814, t898, fma(t725 * t815, t899, t507_f)),
     );
     let t509_f = fma(
-        t862 * t920,
-        t1016,
-        fma(t861 * t921, t1017, fma(t860 * t922, t1018, t508_f)),
+        t730 * t810,
+        t894,
+        fma(t729 * t811, t895, fma(t728 * t812, t896, t508_f)),
     );
-    let t510_f = fma(t801, t922, fma(t795, t923, fma(t434, t924, -s5_7)));
-    let t511_f = fma(t819, t919, fma(t813, t920, fma(t807, t921, t510_f)));
+    let t510_f = fma(
+        2.0 * t655,
+        t825,
+        fma(2.0 * t659, t826, fma(-2.0, s1_8, 2.0 * t661 * t827) - p.q_weight[7]),
+    );
+    let t511_f = fma(
+        2.0 * t472,
+        t822,
+        fma(2.0 * t552, t823, fma(2.0 * t622, t824, t510_f)),
+    );
     let t512_f = fma(
-        t860 * t922,
-        t1030,
-        fma(t859 * t923, t1031, fma(t858 * t924, t1032, t511_f)),
+        t726 * t826,
+        t826,
+        fma(t725 * t827, t827, fma(2.0 * t390, t821, t511_f)),
     );
     let t513_f = fma(
-        t863 * t919,
-        t1027,
-        fma(t862 * t920, t1028, fma(t861 * t921, t1029, t512_f)),
+        t729 * t823,
+        t823,
+        fma(t728 * t824, t824, fma(t727 * t825, t825, t512_f)),
     );
-    let t514_f = fma(
-        t860 * t934,
-        t934,
-        fma(t859 * t935, t935, fma(t858 * t936, t936, -p.q_weight[5])),
+    let t514_f = fma(t663, t825, fma(t662, t826, fma(t658, t827, -s1_9) - s2_8));
+    let t515_f = fma(t681, t822, fma(t675, t823, fma(t669, t824, t514_f)));
+    let t516_f = fma(t659, t838, fma(t661, t839, fma(t687, t821, t515_f)));
+    let t517_f = fma(t552, t835, fma(t622, t836, fma(t655, t837, t516_f)));
+    let t518_f = fma(t725 * t827, t839, fma(t390, t833, fma(t472, t834, t517_f)));
+    let t519_f = fma(
+        t728 * t824,
+        t836,
+        fma(t727 * t825, t837, fma(t726 * t826, t838, t518_f)),
     );
-    let t515_f = fma(
-        t863 * t931,
-        t931,
-        fma(t862 * t932, t932, fma(t861 * t933, t933, t514_f)),
+    let t520_f = fma(t664, t825, fma(t653, t826, fma(t654, t827, -s1_10) - s3_8));
+    let t521_f = fma(t682, t822, fma(t676, t823, fma(t670, t824, t520_f)));
+    let t522_f = fma(t659, t850, fma(t661, t851, fma(t688, t821, t521_f)));
+    let t523_f = fma(t552, t847, fma(t622, t848, fma(t655, t849, t522_f)));
+    let t524_f = fma(t725 * t827, t851, fma(t390, t845, fma(t472, t846, t523_f)));
+    let t525_f = fma(
+        t728 * t824,
+        t848,
+        fma(t727 * t825, t849, fma(t726 * t826, t850, t524_f)),
     );
-    let t516_f = fma(
-        t861 * t933,
-        t945,
-        fma(t860 * t934, t946, fma(t859 * t935, t947, t858 * t936 * t948)),
+    let t526_f = fma(t665, t825, fma(t618, t826, fma(t619, t827, -s1_11) - s4_8));
+    let t527_f = fma(t683, t822, fma(t677, t823, fma(t671, t824, t526_f)));
+    let t528_f = fma(t659, t862, fma(t661, t863, fma(t689, t821, t527_f)));
+    let t529_f = fma(t552, t859, fma(t622, t860, fma(t655, t861, t528_f)));
+    let t530_f = fma(t725 * t827, t863, fma(t390, t857, fma(t472, t858, t529_f)));
+    let t531_f = fma(
+        t728 * t824,
+        t860,
+        fma(t727 * t825, t861, fma(t726 * t826, t862, t530_f)),
     );
-    let t517_f = fma(t758, t934, fma(t787, t935, fma(t789, t936, -s1_6)));
-    let t518_f = fma(t522, t931, fma(t604, t932, fma(t685, t933, t517_f)));
-    let t519_f = fma(t859 * t935, t959, fma(t858 * t936, t960, fma(t440, t930, t518_f)));
-    let t520_f = fma(
-        t862 * t932,
-        t956,
-        fma(t861 * t933, t957, fma(t860 * t934, t958, t519_f)),
+    let t532_f = fma(t666, t825, fma(t547, t826, fma(t548, t827, -s1_12) - s5_8));
+    let t533_f = fma(t684, t822, fma(t678, t823, fma(t672, t824, t532_f)));
+    let t534_f = fma(t659, t874, fma(t661, t875, fma(t690, t821, t533_f)));
+    let t535_f = fma(t552, t871, fma(t622, t872, fma(t655, t873, t534_f)));
+    let t536_f = fma(t725 * t827, t875, fma(t390, t869, fma(t472, t870, t535_f)));
+    let t537_f = fma(
+        t728 * t824,
+        t872,
+        fma(t727 * t825, t873, fma(t726 * t826, t874, t536_f)),
     );
-    let t521_f = fma(t796, t934, fma(t790, t935, fma(t786, t936, -s2_6)));
-    let t522_f = fma(t814, t931, fma(t808, t932, fma(t802, t933, t521_f)));
-    let t523_f = fma(t859 * t935, t971, fma(t858 * t936, t972, fma(t820, t930, t522_f)));
-    let t524_f = fma(
-        t862 * t932,
-        t968,
-        fma(t861 * t933, t969, fma(t860 * t934, t970, t523_f)),
-    );
-    let t525_f = fma(t797, t934, fma(t791, t935, fma(t755, t936, -s3_6)));
-    let t526_f = fma(t815, t931, fma(t809, t932, fma(t803, t933, t525_f)));
-    let t527_f = fma(t859 * t935, t983, fma(t858 * t936, t984, fma(t821, t930, t526_f)));
-    let t528_f = fma(
-        t862 * t932,
-        t980,
-        fma(t861 * t933, t981, fma(t860 * t934, t982, t527_f)),
-    );
-    let t529_f = fma(t798, t934, fma(t792, t935, fma(t680, t936, -s4_6)));
-    let t530_f = fma(t816, t931, fma(t810, t932, fma(t804, t933, t529_f)));
-    let t531_f = fma(t859 * t935, t995, fma(t858 * t936, t996, fma(t822, t930, t530_f)));
-    let t532_f = fma(
-        t862 * t932,
-        t992,
-        fma(t861 * t933, t993, fma(t860 * t934, t994, t531_f)),
-    );
-    let t533_f = fma(t799, t934, fma(t793, t935, fma(t598, t936, -s5_6)));
-    let t534_f = fma(t817, t931, fma(t811, t932, fma(t805, t933, t533_f)));
-    let t535_f = fma(
-        t859 * t935,
-        t1007,
-        fma(t858 * t936, t1008, fma(t823, t930, t534_f)),
-    );
-    let t536_f = fma(
-        t862 * t932,
-        t1004,
-        fma(t861 * t933, t1005, fma(t860 * t934, t1006, t535_f)),
-    );
-    let t537_f = fma(t800, t934, fma(t794, t935, fma(t516, t936, -s6_6)));
-    let t538_f = fma(t818, t931, fma(t812, t932, fma(t806, t933, t537_f)));
-    let t539_f = fma(
-        t859 * t935,
-        t1019,
-        fma(t858 * t936, t1020, fma(t824, t930, t538_f)),
-    );
-    let t540_f = fma(
-        t862 * t932,
-        t1016,
-        fma(t861 * t933, t1017, fma(t860 * t934, t1018, t539_f)),
-    );
-    let t541_f = fma(t801, t934, fma(t795, t935, fma(t434, t936, -s6_7)));
-    let t542_f = fma(t819, t931, fma(t813, t932, fma(t807, t933, t541_f)));
+    let t538_f = fma(t667, t825, fma(t465, t826, fma(t466, t827, -s1_13) - s6_8));
+    let t539_f = fma(t685, t822, fma(t679, t823, fma(t673, t824, t538_f)));
+    let t540_f = fma(t659, t886, fma(t661, t887, fma(t691, t821, t539_f)));
+    let t541_f = fma(t552, t883, fma(t622, t884, fma(t655, t885, t540_f)));
+    let t542_f = fma(t725 * t827, t887, fma(t390, t881, fma(t472, t882, t541_f)));
     let t543_f = fma(
-        t860 * t934,
-        t1030,
-        fma(t859 * t935, t1031, fma(t858 * t936, t1032, t542_f)),
+        t728 * t824,
+        t884,
+        fma(t727 * t825, t885, fma(t726 * t826, t886, t542_f)),
     );
-    let t544_f = fma(
-        t863 * t931,
-        t1027,
-        fma(t862 * t932, t1028, fma(t861 * t933, t1029, t543_f)),
+    let t544_f = fma(t668, t825, fma(t383, t826, fma(t384, t827, -s1_14) - s7_8));
+    let t545_f = fma(t686, t822, fma(t680, t823, fma(t674, t824, t544_f)));
+    let t546_f = fma(t655, t897, fma(t659, t898, fma(t661, t899, t545_f)));
+    let t547_f = fma(t472, t894, fma(t552, t895, fma(t622, t896, t546_f)));
+    let t548_f = fma(t726 * t826, t898, fma(t725 * t827, t899, fma(t390, t893, t547_f)));
+    let t549_f = fma(
+        t729 * t823,
+        t895,
+        fma(t728 * t824, t896, fma(t727 * t825, t897, t548_f)),
     );
-    let t545_f = fma(
-        t860 * t946,
-        t946,
-        fma(t859 * t947, t947, fma(t858 * t948, t948, -p.q_weight[6])),
-    );
-    let t546_f = fma(
-        t863 * t943,
-        t943,
-        fma(t862 * t944, t944, fma(t861 * t945, t945, t545_f)),
-    );
-    let t547_f = fma(t758, t946, fma(t787, t947, fma(t789, t948, -s1_7)));
-    let t548_f = fma(t522, t943, fma(t604, t944, fma(t685, t945, t547_f)));
-    let t549_f = fma(t859 * t947, t959, fma(t858 * t948, t960, fma(t440, t942, t548_f)));
     let t550_f = fma(
-        t862 * t944,
-        t956,
-        fma(t861 * t945, t957, fma(t860 * t946, t958, t549_f)),
+        2.0 * t663,
+        t837,
+        fma(2.0 * t662, t838, fma(-2.0, s2_9, 2.0 * t658 * t839) - p.q_weight[8]),
     );
-    let t551_f = fma(t796, t946, fma(t790, t947, fma(t786, t948, -s2_7)));
-    let t552_f = fma(t814, t943, fma(t808, t944, fma(t802, t945, t551_f)));
-    let t553_f = fma(t859 * t947, t971, fma(t858 * t948, t972, fma(t820, t942, t552_f)));
-    let t554_f = fma(
-        t862 * t944,
-        t968,
-        fma(t861 * t945, t969, fma(t860 * t946, t970, t553_f)),
+    let t551_f = fma(
+        2.0 * t681,
+        t834,
+        fma(2.0 * t675, t835, fma(2.0 * t669, t836, t550_f)),
     );
-    let t555_f = fma(t797, t946, fma(t791, t947, fma(t755, t948, -s3_7)));
-    let t556_f = fma(t815, t943, fma(t809, t944, fma(t803, t945, t555_f)));
-    let t557_f = fma(t859 * t947, t983, fma(t858 * t948, t984, fma(t821, t942, t556_f)));
-    let t558_f = fma(
-        t862 * t944,
-        t980,
-        fma(t861 * t945, t981, fma(t860 * t946, t982, t557_f)),
+    let t552_f = fma(
+        t726 * t838,
+        t838,
+        fma(t725 * t839, t839, fma(2.0 * t687, t833, t551_f)),
     );
-    let t559_f = fma(t798, t946, fma(t792, t947, fma(t680, t948, -s4_7)));
-    let t560_f = fma(t816, t943, fma(t810, t944, fma(t804, t945, t559_f)));
-    let t561_f = fma(t859 * t947, t995, fma(t858 * t948, t996, fma(t822, t942, t560_f)));
-    let t562_f = fma(
-        t862 * t944,
-        t992,
-        fma(t861 * t945, t993, fma(t860 * t946, t994, t561_f)),
+    let t553_f = fma(
+        t729 * t835,
+        t835,
+        fma(t728 * t836, t836, fma(t727 * t837, t837, t552_f)),
     );
-    let t563_f = fma(t799, t946, fma(t793, t947, fma(t598, t948, -s5_7)));
-    let t564_f = fma(t817, t943, fma(t811, t944, fma(t805, t945, t563_f)));
+    let t554_f = fma(t664, t837, fma(t653, t838, fma(t654, t839, -s2_10) - s3_9));
+    let t555_f = fma(t682, t834, fma(t676, t835, fma(t670, t836, t554_f)));
+    let t556_f = fma(t662, t850, fma(t658, t851, fma(t688, t833, t555_f)));
+    let t557_f = fma(t675, t847, fma(t669, t848, fma(t663, t849, t556_f)));
+    let t558_f = fma(t725 * t839, t851, fma(t687, t845, fma(t681, t846, t557_f)));
+    let t559_f = fma(
+        t728 * t836,
+        t848,
+        fma(t727 * t837, t849, fma(t726 * t838, t850, t558_f)),
+    );
+    let t560_f = fma(t665, t837, fma(t618, t838, fma(t619, t839, -s2_11) - s4_9));
+    let t561_f = fma(t683, t834, fma(t677, t835, fma(t671, t836, t560_f)));
+    let t562_f = fma(t662, t862, fma(t658, t863, fma(t689, t833, t561_f)));
+    let t563_f = fma(t675, t859, fma(t669, t860, fma(t663, t861, t562_f)));
+    let t564_f = fma(t725 * t839, t863, fma(t687, t857, fma(t681, t858, t563_f)));
     let t565_f = fma(
-        t859 * t947,
-        t1007,
-        fma(t858 * t948, t1008, fma(t823, t942, t564_f)),
+        t728 * t836,
+        t860,
+        fma(t727 * t837, t861, fma(t726 * t838, t862, t564_f)),
     );
-    let t566_f = fma(
-        t862 * t944,
-        t1004,
-        fma(t861 * t945, t1005, fma(t860 * t946, t1006, t565_f)),
+    let t566_f = fma(t666, t837, fma(t547, t838, fma(t548, t839, -s2_12) - s5_9));
+    let t567_f = fma(t684, t834, fma(t678, t835, fma(t672, t836, t566_f)));
+    let t568_f = fma(t662, t874, fma(t658, t875, fma(t690, t833, t567_f)));
+    let t569_f = fma(t675, t871, fma(t669, t872, fma(t663, t873, t568_f)));
+    let t570_f = fma(t725 * t839, t875, fma(t687, t869, fma(t681, t870, t569_f)));
+    let t571_f = fma(
+        t728 * t836,
+        t872,
+        fma(t727 * t837, t873, fma(t726 * t838, t874, t570_f)),
     );
-    let t567_f = fma(t800, t946, fma(t794, t947, fma(t516, t948, -s6_7)));
-    let t568_f = fma(t818, t943, fma(t812, t944, fma(t806, t945, t567_f)));
-    let t569_f = fma(
-        t859 * t947,
-        t1019,
-        fma(t858 * t948, t1020, fma(t824, t942, t568_f)),
-    );
-    let t570_f = fma(
-        t862 * t944,
-        t1016,
-        fma(t861 * t945, t1017, fma(t860 * t946, t1018, t569_f)),
-    );
-    let t571_f = fma(t801, t946, fma(t795, t947, fma(t434, t948, -s7_7)));
-    let t572_f = fma(t819, t943, fma(t813, t944, fma(t807, t945, t571_f)));
-    let t573_f = fma(
-        t860 * t946,
-        t1030,
-        fma(t859 * t947, t1031, fma(t858 * t948, t1032, t572_f)),
-    );
-    let t574_f = fma(
-        t863 * t943,
-        t1027,
-        fma(t862 * t944, t1028, fma(t861 * t945, t1029, t573_f)),
-    );
-    let t575_f = fma(
-        2.0 * t758,
-        t958,
-        fma(2.0 * t787, t959, fma(-2.0, s1_8, 2.0 * t789 * t960) - p.q_weight[7]),
-    );
-    let t576_f = fma(
-        2.0 * t522,
-        t955,
-        fma(2.0 * t604, t956, fma(2.0 * t685, t957, t575_f)),
-    );
+    let t572_f = fma(t667, t837, fma(t465, t838, fma(t466, t839, -s2_13) - s6_9));
+    let t573_f = fma(t685, t834, fma(t679, t835, fma(t673, t836, t572_f)));
+    let t574_f = fma(t662, t886, fma(t658, t887, fma(t691, t833, t573_f)));
+    let t575_f = fma(t675, t883, fma(t669, t884, fma(t663, t885, t574_f)));
+    let t576_f = fma(t725 * t839, t887, fma(t687, t881, fma(t681, t882, t575_f)));
     let t577_f = fma(
-        t859 * t959,
-        t959,
-        fma(t858 * t960, t960, fma(2.0 * t440, t954, t576_f)),
+        t728 * t836,
+        t884,
+        fma(t727 * t837, t885, fma(t726 * t838, t886, t576_f)),
     );
-    let t578_f = fma(
-        t862 * t956,
-        t956,
-        fma(t861 * t957, t957, fma(t860 * t958, t958, t577_f)),
+    let t578_f = fma(t668, t837, fma(t383, t838, fma(t384, t839, -s2_14) - s7_9));
+    let t579_f = fma(t686, t834, fma(t680, t835, fma(t674, t836, t578_f)));
+    let t580_f = fma(t663, t897, fma(t662, t898, fma(t658, t899, t579_f)));
+    let t581_f = fma(t681, t894, fma(t675, t895, fma(t669, t896, t580_f)));
+    let t582_f = fma(t726 * t838, t898, fma(t725 * t839, t899, fma(t687, t893, t581_f)));
+    let t583_f = fma(
+        t729 * t835,
+        t895,
+        fma(t728 * t836, t896, fma(t727 * t837, t897, t582_f)),
     );
-    let t579_f = fma(t796, t958, fma(t790, t959, fma(t786, t960, -s1_9) - s2_8));
-    let t580_f = fma(t814, t955, fma(t808, t956, fma(t802, t957, t579_f)));
-    let t581_f = fma(t787, t971, fma(t789, t972, fma(t820, t954, t580_f)));
-    let t582_f = fma(t604, t968, fma(t685, t969, fma(t758, t970, t581_f)));
-    let t583_f = fma(t858 * t960, t972, fma(t440, t966, fma(t522, t967, t582_f)));
     let t584_f = fma(
-        t861 * t957,
-        t969,
-        fma(t860 * t958, t970, fma(t859 * t959, t971, t583_f)),
+        2.0 * t664,
+        t849,
+        fma(2.0 * t653, t850, fma(-2.0, s3_10, 2.0 * t654 * t851) - p.q_weight[9]),
     );
-    let t585_f = fma(t797, t958, fma(t791, t959, fma(t755, t960, -s1_10) - s3_8));
-    let t586_f = fma(t815, t955, fma(t809, t956, fma(t803, t957, t585_f)));
-    let t587_f = fma(t787, t983, fma(t789, t984, fma(t821, t954, t586_f)));
-    let t588_f = fma(t604, t980, fma(t685, t981, fma(t758, t982, t587_f)));
-    let t589_f = fma(t858 * t960, t984, fma(t440, t978, fma(t522, t979, t588_f)));
-    let t590_f = fma(
-        t861 * t957,
-        t981,
-        fma(t860 * t958, t982, fma(t859 * t959, t983, t589_f)),
+    let t585_f = fma(
+        2.0 * t682,
+        t846,
+        fma(2.0 * t676, t847, fma(2.0 * t670, t848, t584_f)),
     );
-    let t591_f = fma(t798, t958, fma(t792, t959, fma(t680, t960, -s1_11) - s4_8));
-    let t592_f = fma(t816, t955, fma(t810, t956, fma(t804, t957, t591_f)));
-    let t593_f = fma(t787, t995, fma(t789, t996, fma(t822, t954, t592_f)));
-    let t594_f = fma(t604, t992, fma(t685, t993, fma(t758, t994, t593_f)));
-    let t595_f = fma(t858 * t960, t996, fma(t440, t990, fma(t522, t991, t594_f)));
-    let t596_f = fma(
-        t861 * t957,
-        t993,
-        fma(t860 * t958, t994, fma(t859 * t959, t995, t595_f)),
+    let t586_f = fma(
+        t726 * t850,
+        t850,
+        fma(t725 * t851, t851, fma(2.0 * t688, t845, t585_f)),
     );
-    let t597_f = fma(t799, t958, fma(t793, t959, fma(t598, t960, -s1_12) - s5_8));
-    let t598_f = fma(t817, t955, fma(t811, t956, fma(t805, t957, t597_f)));
-    let t599_f = fma(t787, t1007, fma(t789, t1008, fma(t823, t954, t598_f)));
-    let t600_f = fma(t604, t1004, fma(t685, t1005, fma(t758, t1006, t599_f)));
-    let t601_f = fma(t858 * t960, t1008, fma(t440, t1002, fma(t522, t1003, t600_f)));
-    let t602_f = fma(
-        t861 * t957,
-        t1005,
-        fma(t860 * t958, t1006, fma(t859 * t959, t1007, t601_f)),
+    let t587_f = fma(
+        t729 * t847,
+        t847,
+        fma(t728 * t848, t848, fma(t727 * t849, t849, t586_f)),
     );
-    let t603_f = fma(t800, t958, fma(t794, t959, fma(t516, t960, -s1_13) - s6_8));
-    let t604_f = fma(t818, t955, fma(t812, t956, fma(t806, t957, t603_f)));
-    let t605_f = fma(t787, t1019, fma(t789, t1020, fma(t824, t954, t604_f)));
-    let t606_f = fma(t604, t1016, fma(t685, t1017, fma(t758, t1018, t605_f)));
-    let t607_f = fma(t858 * t960, t1020, fma(t440, t1014, fma(t522, t1015, t606_f)));
-    let t608_f = fma(
-        t861 * t957,
-        t1017,
-        fma(t860 * t958, t1018, fma(t859 * t959, t1019, t607_f)),
+    let t588_f = fma(t665, t849, fma(t618, t850, fma(t619, t851, -s3_11) - s4_10));
+    let t589_f = fma(t683, t846, fma(t677, t847, fma(t671, t848, t588_f)));
+    let t590_f = fma(t653, t862, fma(t654, t863, fma(t689, t845, t589_f)));
+    let t591_f = fma(t676, t859, fma(t670, t860, fma(t664, t861, t590_f)));
+    let t592_f = fma(t725 * t851, t863, fma(t688, t857, fma(t682, t858, t591_f)));
+    let t593_f = fma(
+        t728 * t848,
+        t860,
+        fma(t727 * t849, t861, fma(t726 * t850, t862, t592_f)),
     );
-    let t609_f = fma(t801, t958, fma(t795, t959, fma(t434, t960, -s1_14) - s7_8));
-    let t610_f = fma(t819, t955, fma(t813, t956, fma(t807, t957, t609_f)));
-    let t611_f = fma(t758, t1030, fma(t787, t1031, fma(t789, t1032, t610_f)));
-    let t612_f = fma(t522, t1027, fma(t604, t1028, fma(t685, t1029, t611_f)));
+    let t594_f = fma(t666, t849, fma(t547, t850, fma(t548, t851, -s3_12) - s5_10));
+    let t595_f = fma(t684, t846, fma(t678, t847, fma(t672, t848, t594_f)));
+    let t596_f = fma(t653, t874, fma(t654, t875, fma(t690, t845, t595_f)));
+    let t597_f = fma(t676, t871, fma(t670, t872, fma(t664, t873, t596_f)));
+    let t598_f = fma(t725 * t851, t875, fma(t688, t869, fma(t682, t870, t597_f)));
+    let t599_f = fma(
+        t728 * t848,
+        t872,
+        fma(t727 * t849, t873, fma(t726 * t850, t874, t598_f)),
+    );
+    let t600_f = fma(t667, t849, fma(t465, t850, fma(t466, t851, -s3_13) - s6_10));
+    let t601_f = fma(t685, t846, fma(t679, t847, fma(t673, t848, t600_f)));
+    let t602_f = fma(t653, t886, fma(t654, t887, fma(t691, t845, t601_f)));
+    let t603_f = fma(t676, t883, fma(t670, t884, fma(t664, t885, t602_f)));
+    let t604_f = fma(t725 * t851, t887, fma(t688, t881, fma(t682, t882, t603_f)));
+    let t605_f = fma(
+        t728 * t848,
+        t884,
+        fma(t727 * t849, t885, fma(t726 * t850, t886, t604_f)),
+    );
+    let t606_f = fma(t668, t849, fma(t383, t850, fma(t384, t851, -s3_14) - s7_10));
+    let t607_f = fma(t686, t846, fma(t680, t847, fma(t674, t848, t606_f)));
+    let t608_f = fma(t664, t897, fma(t653, t898, fma(t654, t899, t607_f)));
+    let t609_f = fma(t682, t894, fma(t676, t895, fma(t670, t896, t608_f)));
+    let t610_f = fma(t726 * t850, t898, fma(t725 * t851, t899, fma(t688, t893, t609_f)));
+    let t611_f = fma(
+        t729 * t847,
+        t895,
+        fma(t728 * t848, t896, fma(t727 * t849, t897, t610_f)),
+    );
+    let t612_f = fma(
+        2.0 * t665,
+        t861,
+        fma(2.0 * t618, t862, fma(-2.0, s4_11, 2.0 * t619 * t863) - p.q_weight[10]),
+    );
     let t613_f = fma(
-        t859 * t959,
-        t1031,
-        fma(t858 * t960, t1032, fma(t440, t1026, t612_f)),
+        2.0 * t683,
+        t858,
+        fma(2.0 * t677, t859, fma(2.0 * t671, t860, t612_f)),
     );
     let t614_f = fma(
-        t862 * t956,
-        t1028,
-        fma(t861 * t957, t1029, fma(t860 * t958, t1030, t613_f)),
+        t726 * t862,
+        t862,
+        fma(t725 * t863, t863, fma(2.0 * t689, t857, t613_f)),
     );
     let t615_f = fma(
-        2.0 * t796,
-        t970,
-        fma(2.0 * t790, t971, fma(-2.0, s2_9, 2.0 * t786 * t972) - p.q_weight[8]),
+        t729 * t859,
+        t859,
+        fma(t728 * t860, t860, fma(t727 * t861, t861, t614_f)),
     );
-    let t616_f = fma(
-        2.0 * t814,
-        t967,
-        fma(2.0 * t808, t968, fma(2.0 * t802, t969, t615_f)),
+    let t616_f = fma(t666, t861, fma(t547, t862, fma(t548, t863, -s4_12) - s5_11));
+    let t617_f = fma(t684, t858, fma(t678, t859, fma(t672, t860, t616_f)));
+    let t618_f = fma(t618, t874, fma(t619, t875, fma(t690, t857, t617_f)));
+    let t619_f = fma(t677, t871, fma(t671, t872, fma(t665, t873, t618_f)));
+    let t620_f = fma(t725 * t863, t875, fma(t689, t869, fma(t683, t870, t619_f)));
+    let t621_f = fma(
+        t728 * t860,
+        t872,
+        fma(t727 * t861, t873, fma(t726 * t862, t874, t620_f)),
     );
-    let t617_f = fma(
-        t859 * t971,
-        t971,
-        fma(t858 * t972, t972, fma(2.0 * t820, t966, t616_f)),
+    let t622_f = fma(t667, t861, fma(t465, t862, fma(t466, t863, -s4_13) - s6_11));
+    let t623_f = fma(t685, t858, fma(t679, t859, fma(t673, t860, t622_f)));
+    let t624_f = fma(t618, t886, fma(t619, t887, fma(t691, t857, t623_f)));
+    let t625_f = fma(t677, t883, fma(t671, t884, fma(t665, t885, t624_f)));
+    let t626_f = fma(t725 * t863, t887, fma(t689, t881, fma(t683, t882, t625_f)));
+    let t627_f = fma(
+        t728 * t860,
+        t884,
+        fma(t727 * t861, t885, fma(t726 * t862, t886, t626_f)),
     );
-    let t618_f = fma(
-        t862 * t968,
-        t968,
-        fma(t861 * t969, t969, fma(t860 * t970, t970, t617_f)),
+    let t628_f = fma(t668, t861, fma(t383, t862, fma(t384, t863, -s4_14) - s7_11));
+    let t629_f = fma(t686, t858, fma(t680, t859, fma(t674, t860, t628_f)));
+    let t630_f = fma(t665, t897, fma(t618, t898, fma(t619, t899, t629_f)));
+    let t631_f = fma(t683, t894, fma(t677, t895, fma(t671, t896, t630_f)));
+    let t632_f = fma(t726 * t862, t898, fma(t725 * t863, t899, fma(t689, t893, t631_f)));
+    let t633_f = fma(
+        t729 * t859,
+        t895,
+        fma(t728 * t860, t896, fma(t727 * t861, t897, t632_f)),
     );
-    let t619_f = fma(t797, t970, fma(t791, t971, fma(t755, t972, -s2_10) - s3_9));
-    let t620_f = fma(t815, t967, fma(t809, t968, fma(t803, t969, t619_f)));
-    let t621_f = fma(t790, t983, fma(t786, t984, fma(t821, t966, t620_f)));
-    let t622_f = fma(t808, t980, fma(t802, t981, fma(t796, t982, t621_f)));
-    let t623_f = fma(t858 * t972, t984, fma(t820, t978, fma(t814, t979, t622_f)));
-    let t624_f = fma(
-        t861 * t969,
-        t981,
-        fma(t860 * t970, t982, fma(t859 * t971, t983, t623_f)),
+    let t634_f = fma(
+        2.0 * t666,
+        t873,
+        fma(2.0 * t547, t874, fma(-2.0, s5_12, 2.0 * t548 * t875) - p.q_weight[11]),
     );
-    let t625_f = fma(t798, t970, fma(t792, t971, fma(t680, t972, -s2_11) - s4_9));
-    let t626_f = fma(t816, t967, fma(t810, t968, fma(t804, t969, t625_f)));
-    let t627_f = fma(t790, t995, fma(t786, t996, fma(t822, t966, t626_f)));
-    let t628_f = fma(t808, t992, fma(t802, t993, fma(t796, t994, t627_f)));
-    let t629_f = fma(t858 * t972, t996, fma(t820, t990, fma(t814, t991, t628_f)));
-    let t630_f = fma(
-        t861 * t969,
-        t993,
-        fma(t860 * t970, t994, fma(t859 * t971, t995, t629_f)),
+    let t635_f = fma(
+        2.0 * t684,
+        t870,
+        fma(2.0 * t678, t871, fma(2.0 * t672, t872, t634_f)),
     );
-    let t631_f = fma(t799, t970, fma(t793, t971, fma(t598, t972, -s2_12) - s5_9));
-    let t632_f = fma(t817, t967, fma(t811, t968, fma(t805, t969, t631_f)));
-    let t633_f = fma(t790, t1007, fma(t786, t1008, fma(t823, t966, t632_f)));
-    let t634_f = fma(t808, t1004, fma(t802, t1005, fma(t796, t1006, t633_f)));
-    let t635_f = fma(t858 * t972, t1008, fma(t820, t1002, fma(t814, t1003, t634_f)));
     let t636_f = fma(
-        t861 * t969,
-        t1005,
-        fma(t860 * t970, t1006, fma(t859 * t971, t1007, t635_f)),
+        t726 * t874,
+        t874,
+        fma(t725 * t875, t875, fma(2.0 * t690, t869, t635_f)),
     );
-    let t637_f = fma(t800, t970, fma(t794, t971, fma(t516, t972, -s2_13) - s6_9));
-    let t638_f = fma(t818, t967, fma(t812, t968, fma(t806, t969, t637_f)));
-    let t639_f = fma(t790, t1019, fma(t786, t1020, fma(t824, t966, t638_f)));
-    let t640_f = fma(t808, t1016, fma(t802, t1017, fma(t796, t1018, t639_f)));
-    let t641_f = fma(t858 * t972, t1020, fma(t820, t1014, fma(t814, t1015, t640_f)));
-    let t642_f = fma(
-        t861 * t969,
-        t1017,
-        fma(t860 * t970, t1018, fma(t859 * t971, t1019, t641_f)),
+    let t637_f = fma(
+        t729 * t871,
+        t871,
+        fma(t728 * t872, t872, fma(t727 * t873, t873, t636_f)),
     );
-    let t643_f = fma(t801, t970, fma(t795, t971, fma(t434, t972, -s2_14) - s7_9));
-    let t644_f = fma(t819, t967, fma(t813, t968, fma(t807, t969, t643_f)));
-    let t645_f = fma(t796, t1030, fma(t790, t1031, fma(t786, t1032, t644_f)));
-    let t646_f = fma(t814, t1027, fma(t808, t1028, fma(t802, t1029, t645_f)));
-    let t647_f = fma(
-        t859 * t971,
-        t1031,
-        fma(t858 * t972, t1032, fma(t820, t1026, t646_f)),
+    let t638_f = fma(t667, t873, fma(t465, t874, fma(t466, t875, -s5_13) - s6_12));
+    let t639_f = fma(t685, t870, fma(t679, t871, fma(t673, t872, t638_f)));
+    let t640_f = fma(t547, t886, fma(t548, t887, fma(t691, t869, t639_f)));
+    let t641_f = fma(t678, t883, fma(t672, t884, fma(t666, t885, t640_f)));
+    let t642_f = fma(t725 * t875, t887, fma(t690, t881, fma(t684, t882, t641_f)));
+    let t643_f = fma(
+        t728 * t872,
+        t884,
+        fma(t727 * t873, t885, fma(t726 * t874, t886, t642_f)),
     );
-    let t648_f = fma(
-        t862 * t968,
-        t1028,
-        fma(t861 * t969, t1029, fma(t860 * t970, t1030, t647_f)),
-    );
+    let t644_f = fma(t668, t873, fma(t383, t874, fma(t384, t875, -s5_14) - s7_12));
+    let t645_f = fma(t686, t870, fma(t680, t871, fma(t674, t872, t644_f)));
+    let t646_f = fma(t666, t897, fma(t547, t898, fma(t548, t899, t645_f)));
+    let t647_f = fma(t684, t894, fma(t678, t895, fma(t672, t896, t646_f)));
+    let t648_f = fma(t726 * t874, t898, fma(t725 * t875, t899, fma(t690, t893, t647_f)));
     let t649_f = fma(
-        2.0 * t797,
-        t982,
-        fma(2.0 * t791, t983, fma(-2.0, s3_10, 2.0 * t755 * t984) - p.q_weight[9]),
+        t729 * t871,
+        t895,
+        fma(t728 * t872, t896, fma(t727 * t873, t897, t648_f)),
     );
     let t650_f = fma(
-        2.0 * t815,
-        t979,
-        fma(2.0 * t809, t980, fma(2.0 * t803, t981, t649_f)),
+        2.0 * t667,
+        t885,
+        fma(2.0 * t465, t886, fma(-2.0, s6_13, 2.0 * t466 * t887) - p.q_weight[12]),
     );
     let t651_f = fma(
-        t859 * t983,
-        t983,
-        fma(t858 * t984, t984, fma(2.0 * t821, t978, t650_f)),
+        2.0 * t685,
+        t882,
+        fma(2.0 * t679, t883, fma(2.0 * t673, t884, t650_f)),
     );
     let t652_f = fma(
-        t862 * t980,
-        t980,
-        fma(t861 * t981, t981, fma(t860 * t982, t982, t651_f)),
+        t726 * t886,
+        t886,
+        fma(t725 * t887, t887, fma(2.0 * t691, t881, t651_f)),
     );
-    let t653_f = fma(t798, t982, fma(t792, t983, fma(t680, t984, -s3_11) - s4_10));
-    let t654_f = fma(t816, t979, fma(t810, t980, fma(t804, t981, t653_f)));
-    let t655_f = fma(t791, t995, fma(t755, t996, fma(t822, t978, t654_f)));
-    let t656_f = fma(t809, t992, fma(t803, t993, fma(t797, t994, t655_f)));
-    let t657_f = fma(t858 * t984, t996, fma(t821, t990, fma(t815, t991, t656_f)));
-    let t658_f = fma(
-        t861 * t981,
-        t993,
-        fma(t860 * t982, t994, fma(t859 * t983, t995, t657_f)),
+    let t653_f = fma(
+        t729 * t883,
+        t883,
+        fma(t728 * t884, t884, fma(t727 * t885, t885, t652_f)),
     );
-    let t659_f = fma(t799, t982, fma(t793, t983, fma(t598, t984, -s3_12) - s5_10));
-    let t660_f = fma(t817, t979, fma(t811, t980, fma(t805, t981, t659_f)));
-    let t661_f = fma(t791, t1007, fma(t755, t1008, fma(t823, t978, t660_f)));
-    let t662_f = fma(t809, t1004, fma(t803, t1005, fma(t797, t1006, t661_f)));
-    let t663_f = fma(t858 * t984, t1008, fma(t821, t1002, fma(t815, t1003, t662_f)));
-    let t664_f = fma(
-        t861 * t981,
-        t1005,
-        fma(t860 * t982, t1006, fma(t859 * t983, t1007, t663_f)),
+    let t654_f = fma(t668, t885, fma(t383, t886, fma(t384, t887, -s6_14) - s7_13));
+    let t655_f = fma(t686, t882, fma(t680, t883, fma(t674, t884, t654_f)));
+    let t656_f = fma(t667, t897, fma(t465, t898, fma(t466, t899, t655_f)));
+    let t657_f = fma(t685, t894, fma(t679, t895, fma(t673, t896, t656_f)));
+    let t658_f = fma(t726 * t886, t898, fma(t725 * t887, t899, fma(t691, t893, t657_f)));
+    let t659_f = fma(
+        t729 * t883,
+        t895,
+        fma(t728 * t884, t896, fma(t727 * t885, t897, t658_f)),
     );
-    let t665_f = fma(t800, t982, fma(t794, t983, fma(t516, t984, -s3_13) - s6_10));
-    let t666_f = fma(t818, t979, fma(t812, t980, fma(t806, t981, t665_f)));
-    let t667_f = fma(t791, t1019, fma(t755, t1020, fma(t824, t978, t666_f)));
-    let t668_f = fma(t809, t1016, fma(t803, t1017, fma(t797, t1018, t667_f)));
-    let t669_f = fma(t858 * t984, t1020, fma(t821, t1014, fma(t815, t1015, t668_f)));
-    let t670_f = fma(
-        t861 * t981,
-        t1017,
-        fma(t860 * t982, t1018, fma(t859 * t983, t1019, t669_f)),
+    let t660_f = fma(
+        2.0 * t668,
+        t897,
+        fma(2.0 * t383, t898, fma(-2.0, s7_14, 2.0 * t384 * t899) - p.q_weight[13]),
     );
-    let t671_f = fma(t801, t982, fma(t795, t983, fma(t434, t984, -s3_14) - s7_10));
-    let t672_f = fma(t819, t979, fma(t813, t980, fma(t807, t981, t671_f)));
-    let t673_f = fma(t797, t1030, fma(t791, t1031, fma(t755, t1032, t672_f)));
-    let t674_f = fma(t815, t1027, fma(t809, t1028, fma(t803, t1029, t673_f)));
-    let t675_f = fma(
-        t859 * t983,
-        t1031,
-        fma(t858 * t984, t1032, fma(t821, t1026, t674_f)),
+    let t661_f = fma(
+        2.0 * t686,
+        t894,
+        fma(2.0 * t680, t895, fma(2.0 * t674, t896, t660_f)),
     );
-    let t676_f = fma(
-        t862 * t980,
-        t1028,
-        fma(t861 * t981, t1029, fma(t860 * t982, t1030, t675_f)),
+    let t662_f = fma(
+        t727 * t897,
+        t897,
+        fma(t726 * t898, t898, fma(t725 * t899, t899, t661_f)),
     );
-    let t677_f = fma(
-        2.0 * t798,
-        t994,
-        fma(2.0 * t792, t995, fma(-2.0, s4_11, 2.0 * t680 * t996) - p.q_weight[10]),
-    );
-    let t678_f = fma(
-        2.0 * t816,
-        t991,
-        fma(2.0 * t810, t992, fma(2.0 * t804, t993, t677_f)),
-    );
-    let t679_f = fma(
-        t859 * t995,
-        t995,
-        fma(t858 * t996, t996, fma(2.0 * t822, t990, t678_f)),
-    );
-    let t680_f = fma(
-        t862 * t992,
-        t992,
-        fma(t861 * t993, t993, fma(t860 * t994, t994, t679_f)),
-    );
-    let t681_f = fma(t799, t994, fma(t793, t995, fma(t598, t996, -s4_12) - s5_11));
-    let t682_f = fma(t817, t991, fma(t811, t992, fma(t805, t993, t681_f)));
-    let t683_f = fma(t792, t1007, fma(t680, t1008, fma(t823, t990, t682_f)));
-    let t684_f = fma(t810, t1004, fma(t804, t1005, fma(t798, t1006, t683_f)));
-    let t685_f = fma(t858 * t996, t1008, fma(t822, t1002, fma(t816, t1003, t684_f)));
-    let t686_f = fma(
-        t861 * t993,
-        t1005,
-        fma(t860 * t994, t1006, fma(t859 * t995, t1007, t685_f)),
-    );
-    let t687_f = fma(t800, t994, fma(t794, t995, fma(t516, t996, -s4_13) - s6_11));
-    let t688_f = fma(t818, t991, fma(t812, t992, fma(t806, t993, t687_f)));
-    let t689_f = fma(t792, t1019, fma(t680, t1020, fma(t824, t990, t688_f)));
-    let t690_f = fma(t810, t1016, fma(t804, t1017, fma(t798, t1018, t689_f)));
-    let t691_f = fma(t858 * t996, t1020, fma(t822, t1014, fma(t816, t1015, t690_f)));
-    let t692_f = fma(
-        t861 * t993,
-        t1017,
-        fma(t860 * t994, t1018, fma(t859 * t995, t1019, t691_f)),
-    );
-    let t693_f = fma(t801, t994, fma(t795, t995, fma(t434, t996, -s4_14) - s7_11));
-    let t694_f = fma(t819, t991, fma(t813, t992, fma(t807, t993, t693_f)));
-    let t695_f = fma(t798, t1030, fma(t792, t1031, fma(t680, t1032, t694_f)));
-    let t696_f = fma(t816, t1027, fma(t810, t1028, fma(t804, t1029, t695_f)));
-    let t697_f = fma(
-        t859 * t995,
-        t1031,
-        fma(t858 * t996, t1032, fma(t822, t1026, t696_f)),
-    );
-    let t698_f = fma(
-        t862 * t992,
-        t1028,
-        fma(t861 * t993, t1029, fma(t860 * t994, t1030, t697_f)),
-    );
-    let t699_f = fma(
-        2.0 * t799,
-        t1006,
-        fma(2.0 * t793, t1007, fma(-2.0, s5_12, 2.0 * t598 * t1008) - p.q_weight[11]),
-    );
-    let t700_f = fma(
-        2.0 * t817,
-        t1003,
-        fma(2.0 * t811, t1004, fma(2.0 * t805, t1005, t699_f)),
-    );
-    let t701_f = fma(
-        t859 * t1007,
-        t1007,
-        fma(t858 * t1008, t1008, fma(2.0 * t823, t1002, t700_f)),
-    );
-    let t702_f = fma(
-        t862 * t1004,
-        t1004,
-        fma(t861 * t1005, t1005, fma(t860 * t1006, t1006, t701_f)),
-    );
-    let t703_f = fma(t800, t1006, fma(t794, t1007, fma(t516, t1008, -s5_13) - s6_12));
-    let t704_f = fma(t818, t1003, fma(t812, t1004, fma(t806, t1005, t703_f)));
-    let t705_f = fma(t793, t1019, fma(t598, t1020, fma(t824, t1002, t704_f)));
-    let t706_f = fma(t811, t1016, fma(t805, t1017, fma(t799, t1018, t705_f)));
-    let t707_f = fma(t858 * t1008, t1020, fma(t823, t1014, fma(t817, t1015, t706_f)));
-    let t708_f = fma(
-        t861 * t1005,
-        t1017,
-        fma(t860 * t1006, t1018, fma(t859 * t1007, t1019, t707_f)),
-    );
-    let t709_f = fma(t801, t1006, fma(t795, t1007, fma(t434, t1008, -s5_14) - s7_12));
-    let t710_f = fma(t819, t1003, fma(t813, t1004, fma(t807, t1005, t709_f)));
-    let t711_f = fma(t799, t1030, fma(t793, t1031, fma(t598, t1032, t710_f)));
-    let t712_f = fma(t817, t1027, fma(t811, t1028, fma(t805, t1029, t711_f)));
-    let t713_f = fma(
-        t859 * t1007,
-        t1031,
-        fma(t858 * t1008, t1032, fma(t823, t1026, t712_f)),
-    );
-    let t714_f = fma(
-        t862 * t1004,
-        t1028,
-        fma(t861 * t1005, t1029, fma(t860 * t1006, t1030, t713_f)),
-    );
-    let t715_f = fma(
-        2.0 * t800,
-        t1018,
-        fma(2.0 * t794, t1019, fma(-2.0, s6_13, 2.0 * t516 * t1020) - p.q_weight[12]),
-    );
-    let t716_f = fma(
-        2.0 * t818,
-        t1015,
-        fma(2.0 * t812, t1016, fma(2.0 * t806, t1017, t715_f)),
-    );
-    let t717_f = fma(
-        t859 * t1019,
-        t1019,
-        fma(t858 * t1020, t1020, fma(2.0 * t824, t1014, t716_f)),
-    );
-    let t718_f = fma(
-        t862 * t1016,
-        t1016,
-        fma(t861 * t1017, t1017, fma(t860 * t1018, t1018, t717_f)),
-    );
-    let t719_f = fma(t801, t1018, fma(t795, t1019, fma(t434, t1020, -s6_14) - s7_13));
-    let t720_f = fma(t819, t1015, fma(t813, t1016, fma(t807, t1017, t719_f)));
-    let t721_f = fma(t800, t1030, fma(t794, t1031, fma(t516, t1032, t720_f)));
-    let t722_f = fma(t818, t1027, fma(t812, t1028, fma(t806, t1029, t721_f)));
-    let t723_f = fma(
-        t859 * t1019,
-        t1031,
-        fma(t858 * t1020, t1032, fma(t824, t1026, t722_f)),
-    );
-    let t724_f = fma(
-        t862 * t1016,
-        t1028,
-        fma(t861 * t1017, t1029, fma(t860 * t1018, t1030, t723_f)),
-    );
-    let t725_f = fma(
-        2.0 * t801,
-        t1030,
-        fma(2.0 * t795, t1031, fma(-2.0, s7_14, 2.0 * t434 * t1032) - p.q_weight[13]),
-    );
-    let t726_f = fma(
-        2.0 * t819,
-        t1027,
-        fma(2.0 * t813, t1028, fma(2.0 * t807, t1029, t725_f)),
-    );
-    let t727_f = fma(
-        t860 * t1030,
-        t1030,
-        fma(t859 * t1031, t1031, fma(t858 * t1032, t1032, t726_f)),
-    );
-    let t728_f = fma(
-        t863 * t1027,
-        t1027,
-        fma(t862 * t1028, t1028, fma(t861 * t1029, t1029, t727_f)),
+    let t663_f = fma(
+        t730 * t894,
+        t894,
+        fma(t729 * t895, t895, fma(t728 * t896, t896, t662_f)),
     );
     [
-        fma(t864 * t870, t870, t345_f),
-        fma(t864 * t870, t882, fma(t863 * t871, t883, fma(t862 * t872, t884, t346_f))),
-        fma(t864 * t870, t894, fma(t863 * t871, t895, fma(t862 * t872, t896, t347_f))),
-        fma(t864 * t870, t906, fma(t863 * t871, t907, fma(t862 * t872, t908, t348_f))),
-        fma(t864 * t870, t918, fma(t863 * t871, t919, fma(t862 * t872, t920, t349_f))),
-        fma(t864 * t870, t930, fma(t863 * t871, t931, fma(t862 * t872, t932, t350_f))),
-        fma(t864 * t870, t942, fma(t863 * t871, t943, fma(t862 * t872, t944, t351_f))),
-        fma(t864 * t870, t954, fma(t863 * t871, t955, t355_f)),
-        fma(t864 * t870, t966, fma(t863 * t871, t967, t359_f)),
-        fma(t864 * t870, t978, fma(t863 * t871, t979, t363_f)),
-        fma(t864 * t870, t990, fma(t863 * t871, t991, t367_f)),
-        fma(t864 * t870, t1002, fma(t863 * t871, t1003, t371_f)),
-        fma(t864 * t870, t1014, fma(t863 * t871, t1015, t375_f)),
-        fma(t864 * t870, t1026, t379_f),
-        fma(t864 * t882, t882, t381_f),
-        fma(t864 * t882, t894, fma(t863 * t883, t895, fma(t862 * t884, t896, t382_f))),
-        fma(t864 * t882, t906, fma(t863 * t883, t907, fma(t862 * t884, t908, t383_f))),
-        fma(t864 * t882, t918, fma(t863 * t883, t919, fma(t862 * t884, t920, t384_f))),
-        fma(t864 * t882, t930, fma(t863 * t883, t931, fma(t862 * t884, t932, t385_f))),
-        fma(t864 * t882, t942, fma(t863 * t883, t943, fma(t862 * t884, t944, t386_f))),
-        fma(t864 * t882, t954, fma(t863 * t883, t955, t390_f)),
-        fma(t864 * t882, t966, fma(t863 * t883, t967, t394_f)),
-        fma(t864 * t882, t978, fma(t863 * t883, t979, t398_f)),
-        fma(t864 * t882, t990, fma(t863 * t883, t991, t402_f)),
-        fma(t864 * t882, t1002, fma(t863 * t883, t1003, t406_f)),
-        fma(t864 * t882, t1014, fma(t863 * t883, t1015, t410_f)),
-        fma(t864 * t882, t1026, t414_f),
-        fma(t864 * t894, t894, t416_f),
-        fma(t864 * t894, t906, fma(t863 * t895, t907, fma(t862 * t896, t908, t417_f))),
-        fma(t864 * t894, t918, fma(t863 * t895, t919, fma(t862 * t896, t920, t418_f))),
-        fma(t864 * t894, t930, fma(t863 * t895, t931, fma(t862 * t896, t932, t419_f))),
-        fma(t864 * t894, t942, fma(t863 * t895, t943, fma(t862 * t896, t944, t420_f))),
-        fma(t864 * t894, t954, fma(t863 * t895, t955, t424_f)),
-        fma(t864 * t894, t966, fma(t863 * t895, t967, t428_f)),
-        fma(t864 * t894, t978, fma(t863 * t895, t979, t432_f)),
-        fma(t864 * t894, t990, fma(t863 * t895, t991, t436_f)),
-        fma(t864 * t894, t1002, fma(t863 * t895, t1003, t440_f)),
-        fma(t864 * t894, t1014, fma(t863 * t895, t1015, t444_f)),
-        fma(t864 * t894, t1026, t448_f),
-        fma(t864 * t906, t906, t450_f),
-        fma(t864 * t906, t918, fma(t863 * t907, t919, fma(t862 * t908, t920, t451_f))),
-        fma(t864 * t906, t930, fma(t863 * t907, t931, fma(t862 * t908, t932, t452_f))),
-        fma(t864 * t906, t942, fma(t863 * t907, t943, fma(t862 * t908, t944, t453_f))),
-        fma(t864 * t906, t954, fma(t863 * t907, t955, t457_f)),
-        fma(t864 * t906, t966, fma(t863 * t907, t967, t461_f)),
-        fma(t864 * t906, t978, fma(t863 * t907, t979, t465_f)),
-        fma(t864 * t906, t990, fma(t863 * t907, t991, t469_f)),
-        fma(t864 * t906, t1002, fma(t863 * t907, t1003, t473_f)),
-        fma(t864 * t906, t1014, fma(t863 * t907, t1015, t477_f)),
-        fma(t864 * t906, t1026, t481_f),
-        fma(t864 * t918, t918, t483_f),
-        fma(t864 * t918, t930, fma(t863 * t919, t931, fma(t862 * t920, t932, t484_f))),
-        fma(t864 * t918, t942, fma(t863 * t919, t943, fma(t862 * t920, t944, t485_f))),
-        fma(t864 * t918, t954, fma(t863 * t919, t955, t489_f)),
-        fma(t864 * t918, t966, fma(t863 * t919, t967, t493_f)),
-        fma(t864 * t918, t978, fma(t863 * t919, t979, t497_f)),
-        fma(t864 * t918, t990, fma(t863 * t919, t991, t501_f)),
-        fma(t864 * t918, t1002, fma(t863 * t919, t1003, t505_f)),
-        fma(t864 * t918, t1014, fma(t863 * t919, t1015, t509_f)),
-        fma(t864 * t918, t1026, t513_f),
-        fma(t864 * t930, t930, t515_f),
-        fma(t864 * t930, t942, fma(t863 * t931, t943, fma(t862 * t932, t944, t516_f))),
-        fma(t864 * t930, t954, fma(t863 * t931, t955, t520_f)),
-        fma(t864 * t930, t966, fma(t863 * t931, t967, t524_f)),
-        fma(t864 * t930, t978, fma(t863 * t931, t979, t528_f)),
-        fma(t864 * t930, t990, fma(t863 * t931, t991, t532_f)),
-        fma(t864 * t930, t1002, fma(t863 * t931, t1003, t536_f)),
-        fma(t864 * t930, t1014, fma(t863 * t931, t1015, t540_f)),
-        fma(t864 * t930, t1026, t544_f),
-        fma(t864 * t942, t942, t546_f),
-        fma(t864 * t942, t954, fma(t863 * t943, t955, t550_f)),
-        fma(t864 * t942, t966, fma(t863 * t943, t967, t554_f)),
-        fma(t864 * t942, t978, fma(t863 * t943, t979, t558_f)),
-        fma(t864 * t942, t990, fma(t863 * t943, t991, t562_f)),
-        fma(t864 * t942, t1002, fma(t863 * t943, t1003, t566_f)),
-        fma(t864 * t942, t1014, fma(t863 * t943, t1015, t570_f)),
-        fma(t864 * t942, t1026, t574_f),
-        fma(t864 * t954, t954, fma(t863 * t955, t955, t578_f)),
-        fma(t864 * t954, t966, fma(t863 * t955, t967, fma(t862 * t956, t968, t584_f))),
-        fma(t864 * t954, t978, fma(t863 * t955, t979, fma(t862 * t956, t980, t590_f))),
-        fma(t864 * t954, t990, fma(t863 * t955, t991, fma(t862 * t956, t992, t596_f))),
-        fma(
-            t864 * t954,
-            t1002,
-            fma(t863 * t955, t1003, fma(t862 * t956, t1004, t602_f)),
-        ),
-        fma(
-            t864 * t954,
-            t1014,
-            fma(t863 * t955, t1015, fma(t862 * t956, t1016, t608_f)),
-        ),
-        fma(t864 * t954, t1026, fma(t863 * t955, t1027, t614_f)),
-        fma(t864 * t966, t966, fma(t863 * t967, t967, t618_f)),
-        fma(t864 * t966, t978, fma(t863 * t967, t979, fma(t862 * t968, t980, t624_f))),
-        fma(t864 * t966, t990, fma(t863 * t967, t991, fma(t862 * t968, t992, t630_f))),
-        fma(
-            t864 * t966,
-            t1002,
-            fma(t863 * t967, t1003, fma(t862 * t968, t1004, t636_f)),
-        ),
-        fma(
-            t864 * t966,
-            t1014,
-            fma(t863 * t967, t1015, fma(t862 * t968, t1016, t642_f)),
-        ),
-        fma(t864 * t966, t1026, fma(t863 * t967, t1027, t648_f)),
-        fma(t864 * t978, t978, fma(t863 * t979, t979, t652_f)),
-        fma(t864 * t978, t990, fma(t863 * t979, t991, fma(t862 * t980, t992, t658_f))),
-        fma(
-            t864 * t978,
-            t1002,
-            fma(t863 * t979, t1003, fma(t862 * t980, t1004, t664_f)),
-        ),
-        fma(
-            t864 * t978,
-            t1014,
-            fma(t863 * t979, t1015, fma(t862 * t980, t1016, t670_f)),
-        ),
-        fma(t864 * t978, t1026, fma(t863 * t979, t1027, t676_f)),
-        fma(t864 * t990, t990, fma(t863 * t991, t991, t680_f)),
-        fma(
-            t864 * t990,
-            t1002,
-            fma(t863 * t991, t1003, fma(t862 * t992, t1004, t686_f)),
-        ),
-        fma(
-            t864 * t990,
-            t1014,
-            fma(t863 * t991, t1015, fma(t862 * t992, t1016, t692_f)),
-        ),
-        fma(t864 * t990, t1026, fma(t863 * t991, t1027, t698_f)),
-        fma(t864 * t1002, t1002, fma(t863 * t1003, t1003, t702_f)),
-        fma(
-            t864 * t1002,
-            t1014,
-            fma(t863 * t1003, t1015, fma(t862 * t1004, t1016, t708_f)),
-        ),
-        fma(t864 * t1002, t1026, fma(t863 * t1003, t1027, t714_f)),
-        fma(t864 * t1014, t1014, fma(t863 * t1015, t1015, t718_f)),
-        fma(t864 * t1014, t1026, fma(t863 * t1015, t1027, t724_f)),
-        fma(t864 * t1026, t1026, t728_f),
+        fma(t731 * t737, t737, t280_f),
+        fma(t731 * t737, t749, fma(t730 * t738, t750, fma(t729 * t739, t751, t281_f))),
+        fma(t731 * t737, t761, fma(t730 * t738, t762, fma(t729 * t739, t763, t282_f))),
+        fma(t731 * t737, t773, fma(t730 * t738, t774, fma(t729 * t739, t775, t283_f))),
+        fma(t731 * t737, t785, fma(t730 * t738, t786, fma(t729 * t739, t787, t284_f))),
+        fma(t731 * t737, t797, fma(t730 * t738, t798, fma(t729 * t739, t799, t285_f))),
+        fma(t731 * t737, t809, fma(t730 * t738, t810, fma(t729 * t739, t811, t286_f))),
+        fma(t731 * t737, t821, fma(t730 * t738, t822, t290_f)),
+        fma(t731 * t737, t833, fma(t730 * t738, t834, t294_f)),
+        fma(t731 * t737, t845, fma(t730 * t738, t846, t298_f)),
+        fma(t731 * t737, t857, fma(t730 * t738, t858, t302_f)),
+        fma(t731 * t737, t869, fma(t730 * t738, t870, t306_f)),
+        fma(t731 * t737, t881, fma(t730 * t738, t882, t310_f)),
+        fma(t731 * t737, t893, t314_f),
+        fma(t731 * t749, t749, t316_f),
+        fma(t731 * t749, t761, fma(t730 * t750, t762, fma(t729 * t751, t763, t317_f))),
+        fma(t731 * t749, t773, fma(t730 * t750, t774, fma(t729 * t751, t775, t318_f))),
+        fma(t731 * t749, t785, fma(t730 * t750, t786, fma(t729 * t751, t787, t319_f))),
+        fma(t731 * t749, t797, fma(t730 * t750, t798, fma(t729 * t751, t799, t320_f))),
+        fma(t731 * t749, t809, fma(t730 * t750, t810, fma(t729 * t751, t811, t321_f))),
+        fma(t731 * t749, t821, fma(t730 * t750, t822, t325_f)),
+        fma(t731 * t749, t833, fma(t730 * t750, t834, t329_f)),
+        fma(t731 * t749, t845, fma(t730 * t750, t846, t333_f)),
+        fma(t731 * t749, t857, fma(t730 * t750, t858, t337_f)),
+        fma(t731 * t749, t869, fma(t730 * t750, t870, t341_f)),
+        fma(t731 * t749, t881, fma(t730 * t750, t882, t345_f)),
+        fma(t731 * t749, t893, t349_f),
+        fma(t731 * t761, t761, t351_f),
+        fma(t731 * t761, t773, fma(t730 * t762, t774, fma(t729 * t763, t775, t352_f))),
+        fma(t731 * t761, t785, fma(t730 * t762, t786, fma(t729 * t763, t787, t353_f))),
+        fma(t731 * t761, t797, fma(t730 * t762, t798, fma(t729 * t763, t799, t354_f))),
+        fma(t731 * t761, t809, fma(t730 * t762, t810, fma(t729 * t763, t811, t355_f))),
+        fma(t731 * t761, t821, fma(t730 * t762, t822, t359_f)),
+        fma(t731 * t761, t833, fma(t730 * t762, t834, t363_f)),
+        fma(t731 * t761, t845, fma(t730 * t762, t846, t367_f)),
+        fma(t731 * t761, t857, fma(t730 * t762, t858, t371_f)),
+        fma(t731 * t761, t869, fma(t730 * t762, t870, t375_f)),
+        fma(t731 * t761, t881, fma(t730 * t762, t882, t379_f)),
+        fma(t731 * t761, t893, t383_f),
+        fma(t731 * t773, t773, t385_f),
+        fma(t731 * t773, t785, fma(t730 * t774, t786, fma(t729 * t775, t787, t386_f))),
+        fma(t731 * t773, t797, fma(t730 * t774, t798, fma(t729 * t775, t799, t387_f))),
+        fma(t731 * t773, t809, fma(t730 * t774, t810, fma(t729 * t775, t811, t388_f))),
+        fma(t731 * t773, t821, fma(t730 * t774, t822, t392_f)),
+        fma(t731 * t773, t833, fma(t730 * t774, t834, t396_f)),
+        fma(t731 * t773, t845, fma(t730 * t774, t846, t400_f)),
+        fma(t731 * t773, t857, fma(t730 * t774, t858, t404_f)),
+        fma(t731 * t773, t869, fma(t730 * t774, t870, t408_f)),
+        fma(t731 * t773, t881, fma(t730 * t774, t882, t412_f)),
+        fma(t731 * t773, t893, t416_f),
+        fma(t731 * t785, t785, t418_f),
+        fma(t731 * t785, t797, fma(t730 * t786, t798, fma(t729 * t787, t799, t419_f))),
+        fma(t731 * t785, t809, fma(t730 * t786, t810, fma(t729 * t787, t811, t420_f))),
+        fma(t731 * t785, t821, fma(t730 * t786, t822, t424_f)),
+        fma(t731 * t785, t833, fma(t730 * t786, t834, t428_f)),
+        fma(t731 * t785, t845, fma(t730 * t786, t846, t432_f)),
+        fma(t731 * t785, t857, fma(t730 * t786, t858, t436_f)),
+        fma(t731 * t785, t869, fma(t730 * t786, t870, t440_f)),
+        fma(t731 * t785, t881, fma(t730 * t786, t882, t444_f)),
+        fma(t731 * t785, t893, t448_f),
+        fma(t731 * t797, t797, t450_f),
+        fma(t731 * t797, t809, fma(t730 * t798, t810, fma(t729 * t799, t811, t451_f))),
+        fma(t731 * t797, t821, fma(t730 * t798, t822, t455_f)),
+        fma(t731 * t797, t833, fma(t730 * t798, t834, t459_f)),
+        fma(t731 * t797, t845, fma(t730 * t798, t846, t463_f)),
+        fma(t731 * t797, t857, fma(t730 * t798, t858, t467_f)),
+        fma(t731 * t797, t869, fma(t730 * t798, t870, t471_f)),
+        fma(t731 * t797, t881, fma(t730 * t798, t882, t475_f)),
+        fma(t731 * t797, t893, t479_f),
+        fma(t731 * t809, t809, t481_f),
+        fma(t731 * t809, t821, fma(t730 * t810, t822, t485_f)),
+        fma(t731 * t809, t833, fma(t730 * t810, t834, t489_f)),
+        fma(t731 * t809, t845, fma(t730 * t810, t846, t493_f)),
+        fma(t731 * t809, t857, fma(t730 * t810, t858, t497_f)),
+        fma(t731 * t809, t869, fma(t730 * t810, t870, t501_f)),
+        fma(t731 * t809, t881, fma(t730 * t810, t882, t505_f)),
+        fma(t731 * t809, t893, t509_f),
+        fma(t731 * t821, t821, fma(t730 * t822, t822, t513_f)),
+        fma(t731 * t821, t833, fma(t730 * t822, t834, fma(t729 * t823, t835, t519_f))),
+        fma(t731 * t821, t845, fma(t730 * t822, t846, fma(t729 * t823, t847, t525_f))),
+        fma(t731 * t821, t857, fma(t730 * t822, t858, fma(t729 * t823, t859, t531_f))),
+        fma(t731 * t821, t869, fma(t730 * t822, t870, fma(t729 * t823, t871, t537_f))),
+        fma(t731 * t821, t881, fma(t730 * t822, t882, fma(t729 * t823, t883, t543_f))),
+        fma(t731 * t821, t893, fma(t730 * t822, t894, t549_f)),
+        fma(t731 * t833, t833, fma(t730 * t834, t834, t553_f)),
+        fma(t731 * t833, t845, fma(t730 * t834, t846, fma(t729 * t835, t847, t559_f))),
+        fma(t731 * t833, t857, fma(t730 * t834, t858, fma(t729 * t835, t859, t565_f))),
+        fma(t731 * t833, t869, fma(t730 * t834, t870, fma(t729 * t835, t871, t571_f))),
+        fma(t731 * t833, t881, fma(t730 * t834, t882, fma(t729 * t835, t883, t577_f))),
+        fma(t731 * t833, t893, fma(t730 * t834, t894, t583_f)),
+        fma(t731 * t845, t845, fma(t730 * t846, t846, t587_f)),
+        fma(t731 * t845, t857, fma(t730 * t846, t858, fma(t729 * t847, t859, t593_f))),
+        fma(t731 * t845, t869, fma(t730 * t846, t870, fma(t729 * t847, t871, t599_f))),
+        fma(t731 * t845, t881, fma(t730 * t846, t882, fma(t729 * t847, t883, t605_f))),
+        fma(t731 * t845, t893, fma(t730 * t846, t894, t611_f)),
+        fma(t731 * t857, t857, fma(t730 * t858, t858, t615_f)),
+        fma(t731 * t857, t869, fma(t730 * t858, t870, fma(t729 * t859, t871, t621_f))),
+        fma(t731 * t857, t881, fma(t730 * t858, t882, fma(t729 * t859, t883, t627_f))),
+        fma(t731 * t857, t893, fma(t730 * t858, t894, t633_f)),
+        fma(t731 * t869, t869, fma(t730 * t870, t870, t637_f)),
+        fma(t731 * t869, t881, fma(t730 * t870, t882, fma(t729 * t871, t883, t643_f))),
+        fma(t731 * t869, t893, fma(t730 * t870, t894, t649_f)),
+        fma(t731 * t881, t881, fma(t730 * t882, t882, t653_f)),
+        fma(t731 * t881, t893, fma(t730 * t882, t894, t659_f)),
+        fma(t731 * t893, t893, t663_f),
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -10188,639 +8908,574 @@ pub fn control(
     let s13_13 = s[102];
     let s13_14 = s[103];
     let s14_14 = s[104];
-    let t0 = q1.sin();
-    let t1 = q2.cos();
-    let t2 = q2.sin();
-    let t3 = q3.cos();
-    let t4 = q3.sin();
-    let t5 = q4.cos();
-    let t6 = q4.sin();
-    let t7 = q5.cos();
-    let t8 = q5.sin();
-    let t9 = q6.cos();
-    let t10 = q6.sin();
-    let t11 = q7.cos();
-    let t12 = q7.sin();
-    let t13 = p.c7x * t11;
-    let t14 = p.c7y * t12;
-    let t15 = q1.cos();
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = q7.cos();
+    let t11 = q7.sin();
+    let t12 = p.c7x * t10;
+    let t13 = p.c7y * t11;
+    let t14 = t0;
+    let t15 = -t1;
     let t16 = -t0;
-    let t17 = t0;
-    let t18 = t1 * t15;
-    let t19 = -t2 * t15;
-    let t20 = t1 * t17;
-    let t21 = -t2 * t17;
-    let t22 = -t2;
-    let t23 = -t1;
-    let t24 = fma(t4, t16, t3 * t18);
-    let t25 = fma(-t4, t18, t3 * t16);
-    let t26 = -t19;
-    let t27 = p.o3y * t19;
-    let t28 = fma(t4, t15, t3 * t20);
-    let t29 = fma(-t4, t20, t3 * t15);
-    let t30 = -t21;
-    let t31 = p.o3y * t21;
-    let t32 = t3 * t22;
-    let t33 = -t4 * t22;
-    let t34 = -t23;
-    let t35 = fma(p.o3y, t23, p.o1z);
-    let t36 = fma(t6, t26, t5 * t24);
-    let t37 = fma(-t6, t24, t5 * t26);
-    let t38 = -t25;
-    let t39 = fma(p.o4x, t24, t27);
-    let t40 = fma(t6, t30, t5 * t28);
-    let t41 = fma(-t6, t28, t5 * t30);
-    let t42 = -t29;
-    let t43 = fma(p.o4x, t28, t31);
-    let t44 = fma(t6, t34, t5 * t32);
-    let t45 = fma(-t6, t32, t5 * t34);
-    let t46 = -t33;
-    let t47 = fma(p.o4x, t32, t35);
-    let t48 = fma(-t8, t38, t7 * t36);
-    let t49 = fma(-t7, t38, -t8 * t36);
-    let t50 = fma(p.o5y, t37, fma(p.o5x, t36, t39));
-    let t51 = fma(-t8, t42, t7 * t40);
-    let t52 = fma(-t7, t42, -t8 * t40);
-    let t53 = fma(p.o5y, t41, fma(p.o5x, t40, t43));
-    let t54 = fma(-t8, t46, t7 * t44);
-    let t55 = fma(-t7, t46, -t8 * t44);
-    let t56 = fma(p.o5y, t45, fma(p.o5x, t44, t47));
-    let t57 = fma(t10, t37, t9 * t48);
-    let t58 = fma(-t10, t48, t9 * t37);
+    let t17 = t2 * t14;
+    let t18 = -t3 * t14;
+    let t19 = -t15;
+    let t20 = p.o3y * t15;
+    let t21 = t3;
+    let t22 = t2;
+    let t23 = t2 * t15;
+    let t24 = -t3 * t15;
+    let t25 = -t16;
+    let t26 = p.o3y * t16;
+    let t27 = fma(t5, t19, t4 * t17);
+    let t28 = fma(-t5, t17, t4 * t19);
+    let t29 = -t18;
+    let t30 = fma(p.o4x, t17, t20);
+    let t31 = t4 * t21;
+    let t32 = -t5 * t21;
+    let t33 = -t22;
+    let t34 = p.o4x * t21;
+    let t35 = fma(t5, t25, t4 * t23);
+    let t36 = fma(-t5, t23, t4 * t25);
+    let t37 = -t24;
+    let t38 = fma(p.o4x, t23, t26);
+    let t39 = fma(-t7, t29, t6 * t27);
+    let t40 = fma(-t6, t29, -t7 * t27);
+    let t41 = fma(p.o5y, t28, fma(p.o5x, t27, t30));
+    let t42 = fma(-t7, t33, t6 * t31);
+    let t43 = fma(-t6, t33, -t7 * t31);
+    let t44 = fma(p.o5y, t32, fma(p.o5x, t31, t34));
+    let t45 = fma(-t7, t37, t6 * t35);
+    let t46 = fma(-t6, t37, -t7 * t35);
+    let t47 = fma(p.o5y, t36, fma(p.o5x, t35, t38));
+    let t48 = fma(t9, t28, t8 * t39);
+    let t49 = fma(-t9, t39, t8 * t28);
+    let t50 = -t40;
+    let t51 = fma(t9, t32, t8 * t42);
+    let t52 = fma(-t9, t42, t8 * t32);
+    let t53 = -t43;
+    let t54 = fma(t9, t36, t8 * t45);
+    let t55 = fma(-t9, t45, t8 * t36);
+    let t56 = -t46;
+    let t57 = fma(t11, t50, t10 * t48);
+    let t58 = fma(-t11, t48, t10 * t50);
     let t59 = -t49;
-    let t60 = fma(t10, t41, t9 * t51);
-    let t61 = fma(-t10, t51, t9 * t41);
-    let t62 = -t52;
-    let t63 = fma(t10, t45, t9 * t54);
-    let t64 = fma(-t10, t54, t9 * t45);
-    let t65 = -t55;
-    let t66 = fma(t12, t59, t11 * t57);
-    let t67 = fma(-t12, t57, t11 * t59);
-    let t68 = -t58;
-    let t69 = fma(p.o7x, t57, t50);
-    let t70 = fma(t12, t62, t11 * t60);
-    let t71 = fma(-t12, t60, t11 * t62);
-    let t72 = -t61;
-    let t73 = fma(p.o7x, t60, t53);
-    let t74 = fma(t12, t65, t11 * t63);
-    let t75 = fma(-t12, t63, t11 * t65);
-    let t76 = -t64;
-    let t77 = fma(p.o7x, t63, t56);
-    let t78 = p.c7x * t12;
-    let t79 = p.c7y * t11;
-    let t80 = -t78 - t79;
-    let t81 = p.m5 * p.c5y;
-    let t82 = p.m6 * p.c6z;
-    let t83 = fma(p.m7, t80, t81) - t82;
-    let t84 = p.m6 * p.c6y;
-    let t85 = p.m7 * p.c7z;
-    let t86 = t84 - t85;
-    let t87 = p.m6 * p.c6x;
-    let t88 = fma(p.m7, t14 - p.o7x - t13, -t87);
-    let t89 = t78 + t79;
-    let t90 = -p.m5 - p.m6 - p.m7;
-    let t91 = t85 - t84;
-    let t92 = p.m5 * p.c5z;
-    let t93 = p.m4 * p.c4y;
-    let t94 = fma(p.m7, t89, t82 - t81);
-    let t95 = p.m4 * p.c4x;
-    let t96 = fma(p.m7, p.o7x + t13 - t14, t87);
-    let t97 = p.m5 + p.m6 + p.m7;
-    let t98 = t14 - t13;
-    let t99 = p.m3 * p.c3x;
-    let t100 = fma(p.c1y, t16, p.c1x * t15);
-    let t101 = fma(p.c1y, t15, p.c1x * t17);
-    let t102 = p.o1z + p.c1z;
-    let t103 = -p.o1z * t15;
-    let t104 = p.o1z * t16;
-    let t105 = fma(p.c2z, t16, fma(p.c2y, t19, p.c2x * t18));
-    let t106 = fma(p.c2z, t15, fma(p.c2y, t21, p.c2x * t20));
-    let t107 = fma(p.c2y, t23, fma(p.c2x, t22, p.o1z));
-    let t108 = fma(p.i2xz, t16, fma(p.i2xy, t19, p.i2xx * t18));
-    let t109 = fma(p.i2yz, t16, fma(p.i2yy, t19, p.i2xy * t18));
-    let t110 = fma(p.i2zz, t16, fma(p.i2yz, t19, p.i2xz * t18));
-    let t111 = fma(p.i2xz, t15, fma(p.i2xy, t21, p.i2xx * t20));
-    let t112 = fma(p.i2yz, t15, fma(p.i2yy, t21, p.i2xy * t20));
-    let t113 = p.m2 * t105;
-    let t114 = p.m2 * t106;
-    let t115 = p.m2 * t107;
-    let t116 = p.m2 * fma(t107, t107, fma(t106, t106, t105 * t105));
-    let t117 = fma(-t30, t35, t31 * t34);
-    let t118 = fma(-t27, t34, t26 * t35);
-    let t119 = fma(-t26, t31, t27 * t30);
-    let t120 = fma(p.c3z, t26, fma(p.c3y, t25, fma(p.c3x, t24, t27)));
-    let t121 = fma(p.c3z, t30, fma(p.c3y, t29, fma(p.c3x, t28, t31)));
-    let t122 = fma(p.c3z, t34, fma(p.c3y, t33, fma(p.c3x, t32, t35)));
-    let t123 = fma(p.i3xz, t26, fma(p.i3xy, t25, p.i3xx * t24));
-    let t124 = fma(p.i3yz, t26, fma(p.i3yy, t25, p.i3xy * t24));
-    let t125 = fma(p.i3zz, t26, fma(p.i3yz, t25, p.i3xz * t24));
-    let t126 = fma(p.i3xz, t30, fma(p.i3xy, t29, p.i3xx * t28));
-    let t127 = fma(p.i3yz, t30, fma(p.i3yy, t29, p.i3xy * t28));
-    let t128 = fma(p.i3zz, t30, fma(p.i3yz, t29, p.i3xz * t28));
-    let t129 = p.m3 * t120;
-    let t130 = p.m3 * t121;
-    let t131 = p.m3 * t122;
-    let t132 = p.m3 * fma(t122, t122, fma(t121, t121, t120 * t120));
-    let t133 = fma(-t42, t47, t43 * t46);
-    let t134 = fma(-t39, t46, t38 * t47);
-    let t135 = fma(-t38, t43, t39 * t42);
-    let t136 = fma(p.c4z, t38, fma(p.c4y, t37, fma(p.c4x, t36, t39)));
-    let t137 = fma(p.c4z, t42, fma(p.c4y, t41, fma(p.c4x, t40, t43)));
-    let t138 = fma(p.c4z, t46, fma(p.c4y, t45, fma(p.c4x, t44, t47)));
-    let t139 = fma(p.i4xz, t38, fma(p.i4xy, t37, p.i4xx * t36));
-    let t140 = fma(p.i4yz, t38, fma(p.i4yy, t37, p.i4xy * t36));
-    let t141 = fma(p.i4zz, t38, fma(p.i4yz, t37, p.i4xz * t36));
-    let t142 = fma(p.i4xz, t42, fma(p.i4xy, t41, p.i4xx * t40));
-    let t143 = fma(p.i4yz, t42, fma(p.i4yy, t41, p.i4xy * t40));
-    let t144 = fma(p.i4zz, t42, fma(p.i4yz, t41, p.i4xz * t40));
-    let t145 = p.m4 * t136;
-    let t146 = p.m4 * t137;
-    let t147 = p.m4 * t138;
-    let t148 = p.m4 * fma(t138, t138, fma(t137, t137, t136 * t136));
-    let t149 = fma(-t41, t56, t45 * t53);
-    let t150 = fma(-t45, t50, t37 * t56);
-    let t151 = fma(-t37, t53, t41 * t50);
-    let t152 = fma(p.c5z, t37, fma(p.c5y, t49, fma(p.c5x, t48, t50)));
-    let t153 = fma(p.c5z, t41, fma(p.c5y, t52, fma(p.c5x, t51, t53)));
-    let t154 = fma(p.c5z, t45, fma(p.c5y, t55, fma(p.c5x, t54, t56)));
-    let t155 = fma(p.i5xz, t37, fma(p.i5xy, t49, p.i5xx * t48));
-    let t156 = fma(p.i5yz, t37, fma(p.i5yy, t49, p.i5xy * t48));
-    let t157 = fma(p.i5zz, t37, fma(p.i5yz, t49, p.i5xz * t48));
-    let t158 = fma(p.i5xz, t41, fma(p.i5xy, t52, p.i5xx * t51));
-    let t159 = fma(p.i5yz, t41, fma(p.i5yy, t52, p.i5xy * t51));
-    let t160 = fma(p.i5zz, t41, fma(p.i5yz, t52, p.i5xz * t51));
-    let t161 = p.m5 * t152;
-    let t162 = p.m5 * t153;
-    let t163 = p.m5 * t154;
-    let t164 = p.m5 * fma(t154, t154, fma(t153, t153, t152 * t152));
-    let t165 = fma(-t56, t62, t53 * t65);
-    let t166 = fma(-t50, t65, t56 * t59);
-    let t167 = fma(-t53, t59, t50 * t62);
-    let t168 = fma(p.c6z, t59, fma(p.c6y, t58, fma(p.c6x, t57, t50)));
-    let t169 = fma(p.c6z, t62, fma(p.c6y, t61, fma(p.c6x, t60, t53)));
-    let t170 = fma(p.c6z, t65, fma(p.c6y, t64, fma(p.c6x, t63, t56)));
-    let t171 = fma(p.i6xz, t59, fma(p.i6xy, t58, p.i6xx * t57));
-    let t172 = fma(p.i6yz, t59, fma(p.i6yy, t58, p.i6xy * t57));
-    let t173 = fma(p.i6zz, t59, fma(p.i6yz, t58, p.i6xz * t57));
-    let t174 = fma(p.i6xz, t62, fma(p.i6xy, t61, p.i6xx * t60));
-    let t175 = fma(p.i6yz, t62, fma(p.i6yy, t61, p.i6xy * t60));
-    let t176 = fma(p.i6zz, t62, fma(p.i6yz, t61, p.i6xz * t60));
-    let t177 = p.m6 * t168;
-    let t178 = p.m6 * t169;
-    let t179 = p.m6 * t170;
-    let t180 = p.m6 * fma(t170, t170, fma(t169, t169, t168 * t168));
-    let t181 = fma(-t72, t77, t73 * t76);
-    let t182 = fma(-t69, t76, t68 * t77);
-    let t183 = fma(-t68, t73, t69 * t72);
-    let t184 = fma(p.c7z, t68, fma(p.c7y, t67, fma(p.c7x, t66, t69)));
-    let t185 = fma(p.c7z, t72, fma(p.c7y, t71, fma(p.c7x, t70, t73)));
-    let t186 = fma(p.c7z, t76, fma(p.c7y, t75, fma(p.c7x, t74, t77)));
-    let t187 = fma(p.i7xz, t68, fma(p.i7xy, t67, p.i7xx * t66));
-    let t188 = fma(p.i7yz, t68, fma(p.i7yy, t67, p.i7xy * t66));
-    let t189 = fma(p.i7zz, t68, fma(p.i7yz, t67, p.i7xz * t66));
-    let t190 = fma(p.i7xz, t72, fma(p.i7xy, t71, p.i7xx * t70));
-    let t191 = fma(p.i7yz, t72, fma(p.i7yy, t71, p.i7xy * t70));
-    let t192 = fma(p.i7zz, t72, fma(p.i7yz, t71, p.i7xz * t70));
-    let t193 = p.m7 * t184;
-    let t194 = p.m7 * t185;
-    let t195 = p.m7 * t186;
-    let t196 = p.m7 * fma(t186, t186, fma(t185, t185, t184 * t184));
-    let t197 = fma(-t184, t193, fma(t68, t189, fma(t67, t188, t66 * t187))) + t196;
-    let t198 = fma(-t185, t193, fma(t72, t189, fma(t71, t188, t70 * t187)));
-    let t199 = fma(-t186, t193, fma(t76, t189, fma(t75, t188, t74 * t187)));
-    let t200 = fma(-t185, t194, fma(t72, t192, fma(t71, t191, t70 * t190)) + t196);
-    let t201 = fma(-t186, t194, fma(t76, t192, fma(t75, t191, t74 * t190)));
-    let t202 = fma(
-        -t186,
-        t195,
+    let t60 = fma(p.o7x, t48, t41);
+    let t61 = fma(t11, t53, t10 * t51);
+    let t62 = fma(-t11, t51, t10 * t53);
+    let t63 = -t52;
+    let t64 = fma(p.o7x, t51, t44);
+    let t65 = fma(t11, t56, t10 * t54);
+    let t66 = fma(-t11, t54, t10 * t56);
+    let t67 = -t55;
+    let t68 = fma(p.o7x, t54, t47);
+    let t69 = p.c7x * t11;
+    let t70 = p.c7y * t10;
+    let t71 = -t69 - t70;
+    let t72 = p.m5 * p.c5y;
+    let t73 = p.m6 * p.c6z;
+    let t74 = fma(p.m7, t71, t72) - t73;
+    let t75 = p.m6 * p.c6y;
+    let t76 = p.m7 * p.c7z;
+    let t77 = t75 - t76;
+    let t78 = p.m6 * p.c6x;
+    let t79 = fma(p.m7, t13 - p.o7x - t12, -t78);
+    let t80 = t69 + t70;
+    let t81 = -p.m5 - p.m6 - p.m7;
+    let t82 = t76 - t75;
+    let t83 = p.m5 * p.c5z;
+    let t84 = p.m4 * p.c4y;
+    let t85 = fma(p.m7, t80, t73 - t72);
+    let t86 = p.m4 * p.c4x;
+    let t87 = fma(p.m7, p.o7x + t12 - t13, t78);
+    let t88 = p.m5 + p.m6 + p.m7;
+    let t89 = t13 - t12;
+    let t90 = p.m3 * p.c3x;
+    let t91 = fma(p.c2y, t15, p.c2x * t14);
+    let t92 = fma(p.c2y, t16, p.c2x * t15);
+    let t93 = p.m2 * p.c2z;
+    let t94 = p.m2 * fma(t92, t92, fma(t91, t91, p.c2z * p.c2z));
+    let t95 = fma(-t20, t25, t19 * t26);
+    let t96 = fma(p.c3z, t19, fma(p.c3y, t18, fma(p.c3x, t17, t20)));
+    let t97 = fma(p.c3y, t22, p.c3x * t21);
+    let t98 = fma(p.c3z, t25, fma(p.c3y, t24, fma(p.c3x, t23, t26)));
+    let t99 = fma(p.i3xz, t19, fma(p.i3xy, t18, p.i3xx * t17));
+    let t100 = fma(p.i3yz, t19, fma(p.i3yy, t18, p.i3xy * t17));
+    let t101 = fma(p.i3zz, t19, fma(p.i3yz, t18, p.i3xz * t17));
+    let t102 = fma(p.i3xy, t22, p.i3xx * t21);
+    let t103 = fma(p.i3yy, t22, p.i3xy * t21);
+    let t104 = p.m3 * t96;
+    let t105 = p.m3 * t97;
+    let t106 = p.m3 * t98;
+    let t107 = p.m3 * fma(t98, t98, fma(t97, t97, t96 * t96));
+    let t108 = fma(-t33, t38, t34 * t37);
+    let t109 = fma(-t30, t37, t29 * t38);
+    let t110 = fma(-t29, t34, t30 * t33);
+    let t111 = fma(p.c4z, t29, fma(p.c4y, t28, fma(p.c4x, t27, t30)));
+    let t112 = fma(p.c4z, t33, fma(p.c4y, t32, fma(p.c4x, t31, t34)));
+    let t113 = fma(p.c4z, t37, fma(p.c4y, t36, fma(p.c4x, t35, t38)));
+    let t114 = fma(p.i4xz, t29, fma(p.i4xy, t28, p.i4xx * t27));
+    let t115 = fma(p.i4yz, t29, fma(p.i4yy, t28, p.i4xy * t27));
+    let t116 = fma(p.i4zz, t29, fma(p.i4yz, t28, p.i4xz * t27));
+    let t117 = fma(p.i4xz, t33, fma(p.i4xy, t32, p.i4xx * t31));
+    let t118 = fma(p.i4yz, t33, fma(p.i4yy, t32, p.i4xy * t31));
+    let t119 = fma(p.i4zz, t33, fma(p.i4yz, t32, p.i4xz * t31));
+    let t120 = p.m4 * t111;
+    let t121 = p.m4 * t112;
+    let t122 = p.m4 * t113;
+    let t123 = p.m4 * fma(t113, t113, fma(t112, t112, t111 * t111));
+    let t124 = fma(-t32, t47, t36 * t44);
+    let t125 = fma(-t36, t41, t28 * t47);
+    let t126 = fma(-t28, t44, t32 * t41);
+    let t127 = fma(p.c5z, t28, fma(p.c5y, t40, fma(p.c5x, t39, t41)));
+    let t128 = fma(p.c5z, t32, fma(p.c5y, t43, fma(p.c5x, t42, t44)));
+    let t129 = fma(p.c5z, t36, fma(p.c5y, t46, fma(p.c5x, t45, t47)));
+    let t130 = fma(p.i5xz, t28, fma(p.i5xy, t40, p.i5xx * t39));
+    let t131 = fma(p.i5yz, t28, fma(p.i5yy, t40, p.i5xy * t39));
+    let t132 = fma(p.i5zz, t28, fma(p.i5yz, t40, p.i5xz * t39));
+    let t133 = fma(p.i5xz, t32, fma(p.i5xy, t43, p.i5xx * t42));
+    let t134 = fma(p.i5yz, t32, fma(p.i5yy, t43, p.i5xy * t42));
+    let t135 = fma(p.i5zz, t32, fma(p.i5yz, t43, p.i5xz * t42));
+    let t136 = p.m5 * t127;
+    let t137 = p.m5 * t128;
+    let t138 = p.m5 * t129;
+    let t139 = p.m5 * fma(t129, t129, fma(t128, t128, t127 * t127));
+    let t140 = fma(-t47, t53, t44 * t56);
+    let t141 = fma(-t41, t56, t47 * t50);
+    let t142 = fma(-t44, t50, t41 * t53);
+    let t143 = fma(p.c6z, t50, fma(p.c6y, t49, fma(p.c6x, t48, t41)));
+    let t144 = fma(p.c6z, t53, fma(p.c6y, t52, fma(p.c6x, t51, t44)));
+    let t145 = fma(p.c6z, t56, fma(p.c6y, t55, fma(p.c6x, t54, t47)));
+    let t146 = fma(p.i6xz, t50, fma(p.i6xy, t49, p.i6xx * t48));
+    let t147 = fma(p.i6yz, t50, fma(p.i6yy, t49, p.i6xy * t48));
+    let t148 = fma(p.i6zz, t50, fma(p.i6yz, t49, p.i6xz * t48));
+    let t149 = fma(p.i6xz, t53, fma(p.i6xy, t52, p.i6xx * t51));
+    let t150 = fma(p.i6yz, t53, fma(p.i6yy, t52, p.i6xy * t51));
+    let t151 = fma(p.i6zz, t53, fma(p.i6yz, t52, p.i6xz * t51));
+    let t152 = p.m6 * t143;
+    let t153 = p.m6 * t144;
+    let t154 = p.m6 * t145;
+    let t155 = p.m6 * fma(t145, t145, fma(t144, t144, t143 * t143));
+    let t156 = fma(-t63, t68, t64 * t67);
+    let t157 = fma(-t60, t67, t59 * t68);
+    let t158 = fma(-t59, t64, t60 * t63);
+    let t159 = fma(p.c7z, t59, fma(p.c7y, t58, fma(p.c7x, t57, t60)));
+    let t160 = fma(p.c7z, t63, fma(p.c7y, t62, fma(p.c7x, t61, t64)));
+    let t161 = fma(p.c7z, t67, fma(p.c7y, t66, fma(p.c7x, t65, t68)));
+    let t162 = fma(p.i7xz, t59, fma(p.i7xy, t58, p.i7xx * t57));
+    let t163 = fma(p.i7yz, t59, fma(p.i7yy, t58, p.i7xy * t57));
+    let t164 = fma(p.i7zz, t59, fma(p.i7yz, t58, p.i7xz * t57));
+    let t165 = fma(p.i7xz, t63, fma(p.i7xy, t62, p.i7xx * t61));
+    let t166 = fma(p.i7yz, t63, fma(p.i7yy, t62, p.i7xy * t61));
+    let t167 = fma(p.i7zz, t63, fma(p.i7yz, t62, p.i7xz * t61));
+    let t168 = p.m7 * t159;
+    let t169 = p.m7 * t160;
+    let t170 = p.m7 * t161;
+    let t171 = p.m7 * fma(t161, t161, fma(t160, t160, t159 * t159));
+    let t172 = fma(-t159, t168, fma(t59, t164, fma(t58, t163, t57 * t162))) + t171;
+    let t173 = fma(-t160, t168, fma(t63, t164, fma(t62, t163, t61 * t162)));
+    let t174 = fma(-t161, t168, fma(t67, t164, fma(t66, t163, t65 * t162)));
+    let t175 = fma(-t160, t169, fma(t63, t167, fma(t62, t166, t61 * t165)) + t171);
+    let t176 = fma(-t161, t169, fma(t67, t167, fma(t66, t166, t65 * t165)));
+    let t177 = fma(
+        -t161,
+        t170,
         fma(
-            t76,
-            fma(p.i7zz, t76, fma(p.i7yz, t75, p.i7xz * t74)),
+            t67,
+            fma(p.i7zz, t67, fma(p.i7yz, t66, p.i7xz * t65)),
             fma(
-                t75,
-                fma(p.i7yz, t76, fma(p.i7yy, t75, p.i7xy * t74)),
-                t74 * fma(p.i7xz, t76, fma(p.i7xy, t75, p.i7xx * t74)),
+                t66,
+                fma(p.i7yz, t67, fma(p.i7yy, t66, p.i7xy * t65)),
+                t65 * fma(p.i7xz, t67, fma(p.i7xy, t66, p.i7xx * t65)),
             ),
-        ) + t196,
+        ) + t171,
     );
-    let t0_f = fma(t183, t194, fma(t76, t199, fma(t72, t198, t68 * t197)));
-    let t203 = fma(-t182, t195, t0_f);
-    let t1_f = fma(t181, t195, fma(t76, t201, fma(t72, t200, t68 * t198)));
-    let t204 = fma(-t183, t193, t1_f);
-    let t2_f = fma(t182, t193, fma(t76, t202, fma(t72, t201, t68 * t199)));
-    let t205 = fma(-t181, t194, t2_f);
-    let t206 = fma(t72, t195, fma(-t76, t194, p.m7 * t181));
-    let t207 = fma(t76, t193, fma(-t68, t195, p.m7 * t182));
-    let t208 = fma(t68, t194, fma(-t72, t193, p.m7 * t183));
-    let t209 = p.m6 + p.m7;
-    let t210 = t177 + t193;
-    let t211 = t178 + t194;
-    let t212 = t179 + t195;
-    let t213 = fma(-t168, t177, fma(t59, t173, fma(t58, t172, t57 * t171))) + t180
-        + t197;
-    let t214 = fma(-t169, t177, fma(t62, t173, fma(t61, t172, t60 * t171))) + t198;
-    let t215 = fma(-t170, t177, fma(t65, t173, fma(t64, t172, t63 * t171))) + t199;
-    let t216 = fma(-t169, t178, fma(t62, t176, fma(t61, t175, t60 * t174)) + t180)
-        + t200;
-    let t217 = fma(-t170, t178, fma(t65, t176, fma(t64, t175, t63 * t174))) + t201;
-    let t218 = fma(
-        -t170,
-        t179,
+    let t0_f = fma(t158, t169, fma(t67, t174, fma(t63, t173, t59 * t172)));
+    let t178 = fma(-t157, t170, t0_f);
+    let t1_f = fma(t156, t170, fma(t67, t176, fma(t63, t175, t59 * t173)));
+    let t179 = fma(-t158, t168, t1_f);
+    let t2_f = fma(t157, t168, fma(t67, t177, fma(t63, t176, t59 * t174)));
+    let t180 = fma(-t156, t169, t2_f);
+    let t181 = fma(t63, t170, fma(-t67, t169, p.m7 * t156));
+    let t182 = fma(t67, t168, fma(-t59, t170, p.m7 * t157));
+    let t183 = fma(t59, t169, fma(-t63, t168, p.m7 * t158));
+    let t184 = p.m6 + p.m7;
+    let t185 = t152 + t168;
+    let t186 = t153 + t169;
+    let t187 = t154 + t170;
+    let t188 = fma(-t143, t152, fma(t50, t148, fma(t49, t147, t48 * t146))) + t155
+        + t172;
+    let t189 = fma(-t144, t152, fma(t53, t148, fma(t52, t147, t51 * t146))) + t173;
+    let t190 = fma(-t145, t152, fma(t56, t148, fma(t55, t147, t54 * t146))) + t174;
+    let t191 = fma(-t144, t153, fma(t53, t151, fma(t52, t150, t51 * t149)) + t155)
+        + t175;
+    let t192 = fma(-t145, t153, fma(t56, t151, fma(t55, t150, t54 * t149))) + t176;
+    let t193 = fma(
+        -t145,
+        t154,
         fma(
-            t65,
-            fma(p.i6zz, t65, fma(p.i6yz, t64, p.i6xz * t63)),
-            fma(
-                t64,
-                fma(p.i6yz, t65, fma(p.i6yy, t64, p.i6xy * t63)),
-                t63 * fma(p.i6xz, t65, fma(p.i6xy, t64, p.i6xx * t63)),
-            ),
-        ) + t180,
-    ) + t202;
-    let t3_f = fma(t167, t211, fma(t65, t215, fma(t62, t214, t59 * t213)));
-    let t219 = fma(-t166, t212, t3_f);
-    let t4_f = fma(t165, t212, fma(t65, t217, fma(t62, t216, t59 * t214)));
-    let t220 = fma(-t167, t210, t4_f);
-    let t5_f = fma(t166, t210, fma(t65, t218, fma(t62, t217, t59 * t215)));
-    let t221 = fma(-t165, t211, t5_f);
-    let t222 = fma(t62, t212, fma(-t65, t211, t165 * t209));
-    let t223 = fma(t65, t210, fma(-t59, t212, t166 * t209));
-    let t224 = fma(t59, t211, fma(-t62, t210, t167 * t209));
-    let t225 = p.m5 + t209;
-    let t226 = t161 + t210;
-    let t227 = t162 + t211;
-    let t228 = t163 + t212;
-    let t229 = fma(-t152, t161, fma(t37, t157, fma(t49, t156, t48 * t155))) + t164
-        + t213;
-    let t230 = fma(-t153, t161, fma(t41, t157, fma(t52, t156, t51 * t155))) + t214;
-    let t231 = fma(-t154, t161, fma(t45, t157, fma(t55, t156, t54 * t155))) + t215;
-    let t232 = fma(-t153, t162, fma(t41, t160, fma(t52, t159, t51 * t158)) + t164)
-        + t216;
-    let t233 = fma(-t154, t162, fma(t45, t160, fma(t55, t159, t54 * t158))) + t217;
-    let t234 = fma(
-        -t154,
-        t163,
-        fma(
-            t45,
-            fma(p.i5zz, t45, fma(p.i5yz, t55, p.i5xz * t54)),
+            t56,
+            fma(p.i6zz, t56, fma(p.i6yz, t55, p.i6xz * t54)),
             fma(
                 t55,
-                fma(p.i5yz, t45, fma(p.i5yy, t55, p.i5xy * t54)),
-                t54 * fma(p.i5xz, t45, fma(p.i5xy, t55, p.i5xx * t54)),
+                fma(p.i6yz, t56, fma(p.i6yy, t55, p.i6xy * t54)),
+                t54 * fma(p.i6xz, t56, fma(p.i6xy, t55, p.i6xx * t54)),
             ),
-        ) + t164,
-    ) + t218;
-    let t6_f = fma(t151, t227, fma(t45, t231, fma(t41, t230, t37 * t229)));
-    let t235 = fma(-t150, t228, t6_f);
-    let t7_f = fma(t149, t228, fma(t45, t233, fma(t41, t232, t37 * t230)));
-    let t236 = fma(-t151, t226, t7_f);
-    let t8_f = fma(t150, t226, fma(t45, t234, fma(t41, t233, t37 * t231)));
-    let t237 = fma(-t149, t227, t8_f);
-    let t238 = fma(t41, t228, fma(-t45, t227, t149 * t225));
-    let t239 = fma(t45, t226, fma(-t37, t228, t150 * t225));
-    let t240 = fma(t37, t227, fma(-t41, t226, t151 * t225));
-    let t241 = p.m4 + t225;
-    let t242 = t145 + t226;
-    let t243 = t146 + t227;
-    let t244 = t147 + t228;
-    let t245 = fma(-t136, t145, fma(t38, t141, fma(t37, t140, t36 * t139))) + t148
-        + t229;
-    let t246 = fma(-t137, t145, fma(t42, t141, fma(t41, t140, t40 * t139))) + t230;
-    let t247 = fma(-t138, t145, fma(t46, t141, fma(t45, t140, t44 * t139))) + t231;
-    let t248 = fma(-t137, t146, fma(t42, t144, fma(t41, t143, t40 * t142)) + t148)
-        + t232;
-    let t249 = fma(-t138, t146, fma(t46, t144, fma(t45, t143, t44 * t142))) + t233;
-    let t250 = fma(
-        -t138,
-        t147,
+        ) + t155,
+    ) + t177;
+    let t3_f = fma(t142, t186, fma(t56, t190, fma(t53, t189, t50 * t188)));
+    let t194 = fma(-t141, t187, t3_f);
+    let t4_f = fma(t140, t187, fma(t56, t192, fma(t53, t191, t50 * t189)));
+    let t195 = fma(-t142, t185, t4_f);
+    let t5_f = fma(t141, t185, fma(t56, t193, fma(t53, t192, t50 * t190)));
+    let t196 = fma(-t140, t186, t5_f);
+    let t197 = fma(t53, t187, fma(-t56, t186, t140 * t184));
+    let t198 = fma(t56, t185, fma(-t50, t187, t141 * t184));
+    let t199 = fma(t50, t186, fma(-t53, t185, t142 * t184));
+    let t200 = p.m5 + t184;
+    let t201 = t136 + t185;
+    let t202 = t137 + t186;
+    let t203 = t138 + t187;
+    let t204 = fma(-t127, t136, fma(t28, t132, fma(t40, t131, t39 * t130))) + t139
+        + t188;
+    let t205 = fma(-t128, t136, fma(t32, t132, fma(t43, t131, t42 * t130))) + t189;
+    let t206 = fma(-t129, t136, fma(t36, t132, fma(t46, t131, t45 * t130))) + t190;
+    let t207 = fma(-t128, t137, fma(t32, t135, fma(t43, t134, t42 * t133)) + t139)
+        + t191;
+    let t208 = fma(-t129, t137, fma(t36, t135, fma(t46, t134, t45 * t133))) + t192;
+    let t209 = fma(
+        -t129,
+        t138,
         fma(
-            t46,
-            fma(p.i4zz, t46, fma(p.i4yz, t45, p.i4xz * t44)),
+            t36,
+            fma(p.i5zz, t36, fma(p.i5yz, t46, p.i5xz * t45)),
             fma(
-                t45,
-                fma(p.i4yz, t46, fma(p.i4yy, t45, p.i4xy * t44)),
-                t44 * fma(p.i4xz, t46, fma(p.i4xy, t45, p.i4xx * t44)),
+                t46,
+                fma(p.i5yz, t36, fma(p.i5yy, t46, p.i5xy * t45)),
+                t45 * fma(p.i5xz, t36, fma(p.i5xy, t46, p.i5xx * t45)),
             ),
-        ) + t148,
-    ) + t234;
-    let t9_f = fma(t135, t243, fma(t46, t247, fma(t42, t246, t38 * t245)));
-    let t251 = fma(-t134, t244, t9_f);
-    let t10_f = fma(t133, t244, fma(t46, t249, fma(t42, t248, t38 * t246)));
-    let t252 = fma(-t135, t242, t10_f);
-    let t11_f = fma(t134, t242, fma(t46, t250, fma(t42, t249, t38 * t247)));
-    let t253 = fma(-t133, t243, t11_f);
-    let t254 = fma(t42, t244, fma(-t46, t243, t133 * t241));
-    let t255 = fma(t46, t242, fma(-t38, t244, t134 * t241));
-    let t256 = fma(t38, t243, fma(-t42, t242, t135 * t241));
-    let t257 = p.m3 + t241;
-    let t258 = t129 + t242;
-    let t259 = t130 + t243;
-    let t260 = t131 + t244;
-    let t261 = fma(-t120, t129, fma(t26, t125, fma(t25, t124, t24 * t123))) + t132
-        + t245;
-    let t262 = fma(-t121, t129, fma(t30, t125, fma(t29, t124, t28 * t123))) + t246;
-    let t263 = fma(-t122, t129, fma(t34, t125, fma(t33, t124, t32 * t123))) + t247;
-    let t264 = fma(-t121, t130, fma(t30, t128, fma(t29, t127, t28 * t126)) + t132)
-        + t248;
-    let t265 = fma(-t122, t130, fma(t34, t128, fma(t33, t127, t32 * t126))) + t249;
-    let t266 = fma(
-        -t122,
-        t131,
+        ) + t139,
+    ) + t193;
+    let t6_f = fma(t126, t202, fma(t36, t206, fma(t32, t205, t28 * t204)));
+    let t210 = fma(-t125, t203, t6_f);
+    let t7_f = fma(t124, t203, fma(t36, t208, fma(t32, t207, t28 * t205)));
+    let t211 = fma(-t126, t201, t7_f);
+    let t8_f = fma(t125, t201, fma(t36, t209, fma(t32, t208, t28 * t206)));
+    let t212 = fma(-t124, t202, t8_f);
+    let t213 = fma(t32, t203, fma(-t36, t202, t124 * t200));
+    let t214 = fma(t36, t201, fma(-t28, t203, t125 * t200));
+    let t215 = fma(t28, t202, fma(-t32, t201, t126 * t200));
+    let t216 = p.m4 + t200;
+    let t217 = t120 + t201;
+    let t218 = t121 + t202;
+    let t219 = t122 + t203;
+    let t220 = fma(-t111, t120, fma(t29, t116, fma(t28, t115, t27 * t114))) + t123
+        + t204;
+    let t221 = fma(-t112, t120, fma(t33, t116, fma(t32, t115, t31 * t114))) + t205;
+    let t222 = fma(-t113, t120, fma(t37, t116, fma(t36, t115, t35 * t114))) + t206;
+    let t223 = fma(-t112, t121, fma(t33, t119, fma(t32, t118, t31 * t117)) + t123)
+        + t207;
+    let t224 = fma(-t113, t121, fma(t37, t119, fma(t36, t118, t35 * t117))) + t208;
+    let t225 = fma(
+        -t113,
+        t122,
         fma(
-            t34,
-            fma(p.i3zz, t34, fma(p.i3yz, t33, p.i3xz * t32)),
+            t37,
+            fma(p.i4zz, t37, fma(p.i4yz, t36, p.i4xz * t35)),
             fma(
-                t33,
-                fma(p.i3yz, t34, fma(p.i3yy, t33, p.i3xy * t32)),
-                t32 * fma(p.i3xz, t34, fma(p.i3xy, t33, p.i3xx * t32)),
+                t36,
+                fma(p.i4yz, t37, fma(p.i4yy, t36, p.i4xy * t35)),
+                t35 * fma(p.i4xz, t37, fma(p.i4xy, t36, p.i4xx * t35)),
             ),
-        ) + t132,
-    ) + t250;
-    let t12_f = fma(t119, t259, fma(t34, t263, fma(t30, t262, t26 * t261)));
-    let t267 = fma(-t118, t260, t12_f);
-    let t13_f = fma(t117, t260, fma(t34, t265, fma(t30, t264, t26 * t262)));
-    let t268 = fma(-t119, t258, t13_f);
-    let t14_f = fma(t118, t258, fma(t34, t266, fma(t30, t265, t26 * t263)));
-    let t269 = fma(-t117, t259, t14_f);
-    let t270 = fma(t30, t260, fma(-t34, t259, t117 * t257));
-    let t271 = fma(t34, t258, fma(-t26, t260, t118 * t257));
-    let t272 = p.m2 + t257;
-    let t273 = t115 + t260;
-    let t274 = fma(-t106, t113, fma(t15, t110, fma(t21, t109, t20 * t108))) + t262;
-    let t275 = fma(
-        -t102,
-        p.m1 * t102,
-        fma(p.m1, fma(t102, t102, fma(t101, t101, t100 * t100)), p.i1zz),
+        ) + t123,
+    ) + t209;
+    let t9_f = fma(t110, t218, fma(t37, t222, fma(t33, t221, t29 * t220)));
+    let t226 = fma(-t109, t219, t9_f);
+    let t10_f = fma(t108, t219, fma(t37, t224, fma(t33, t223, t29 * t221)));
+    let t227 = fma(-t110, t217, t10_f);
+    let t11_f = fma(t109, t217, fma(t37, t225, fma(t33, t224, t29 * t222)));
+    let t228 = fma(-t108, t218, t11_f);
+    let t229 = fma(t37, t217, fma(-t29, t219, t109 * t216));
+    let t230 = t104 + t217;
+    let t231 = t106 + t219;
+    let t232 = fma(-t98, t104, fma(t25, t101, fma(t24, t100, t23 * t99))) + t222;
+    let t233 = fma(
+        -t98,
+        t105,
+        fma(t25, fma(p.i3yz, t22, p.i3xz * t21), fma(t24, t103, t23 * t102)),
+    ) + t224;
+    let t234 = fma(
+        -t98,
+        t106,
+        fma(
+            t25,
+            fma(p.i3zz, t25, fma(p.i3yz, t24, p.i3xz * t23)),
+            fma(
+                t24,
+                fma(p.i3yz, t25, fma(p.i3yy, t24, p.i3xy * t23)),
+                t23 * fma(p.i3xz, t25, fma(p.i3xy, t24, p.i3xx * t23)),
+            ),
+        ) + t107,
+    ) + t225;
+    let t235 = fma(t95, t230, fma(t25, t234, t19 * t232));
+    let t236 = fma(
+        -p.c1z,
+        p.m1 * p.c1z,
+        fma(p.m1, fma(p.c1z, p.c1z, fma(p.c1x, p.c1x, p.c1y * p.c1y)), p.i1zz),
     )
         + (fma(
-            -t107,
-            t115,
+            -t92,
+            p.m2 * t92,
             fma(
-                t23,
-                fma(p.i2yy, t23, p.i2xy * t22),
-                t22 * fma(p.i2xy, t23, p.i2xx * t22),
-            ) + t116,
-        ) + t266);
-    let t276 = p.g * p.m5 * p.c5x;
-    let t277 = fma(p.g * t10, t86, p.g * t9 * t88) - t276;
-    let t278 = fma(p.g, fma(p.o5x, t90, -t95), fma(p.g * t8, t83, t7 * t277));
-    let t279 = p.g * t10 * t96;
-    let t280 = p.g * t9 * t86;
-    let t281 = fma(p.g, fma(p.o5y, t97, t92 + t93), t279 + t280);
-    let t282 = p.g * t9 * t96;
-    let t283 = p.g * t10 * t91;
-    let t284 = t276 + t282 + t283;
-    let t285 = t8 * t284;
-    let t286 = p.g * t7 * t83;
-    let t287 = fma(p.g, fma(-p.m4, p.c4z, p.m3 * p.c3y), t285 + t286);
-    let t288 = p.g * t10 * t88;
-    let t289 = p.g * t9 * t91;
-    let t290 = fma(p.g, fma(p.o5y, t90, -t92) - t93, t288 + t289);
-    let t291 = t7 * t284;
-    let t292 = p.g * t8 * t94;
-    let t293 = fma(p.g, fma(p.o5x, t97, t95), t291 + t292);
-    let t294 = t5 * t293;
-    let t295 = t6 * t290;
-    let t296 = t282 + t283;
-    let t297 = t288 + t289;
-    let t298 = 1.0 / t275;
-    let t299 = fma(
-        -t103,
-        t114 + t259,
+                t16,
+                fma(p.i2yy, t16, p.i2xy * t15),
+                t15 * fma(p.i2xy, t16, p.i2xx * t15),
+            ) + t94,
+        ) + t234);
+    let t237 = p.g * p.m5 * p.c5x;
+    let t238 = fma(p.g * t9, t77, p.g * t8 * t79) - t237;
+    let t239 = fma(p.g, fma(p.o5x, t81, -t86), fma(p.g * t7, t74, t6 * t238));
+    let t240 = p.g * t9 * t87;
+    let t241 = p.g * t8 * t77;
+    let t242 = fma(p.g, fma(p.o5y, t88, t83 + t84), t240 + t241);
+    let t243 = p.g * t8 * t87;
+    let t244 = p.g * t9 * t82;
+    let t245 = t237 + t243 + t244;
+    let t246 = t7 * t245;
+    let t247 = p.g * t6 * t74;
+    let t248 = fma(p.g, fma(-p.m4, p.c4z, p.m3 * p.c3y), t246 + t247);
+    let t249 = p.g * t9 * t79;
+    let t250 = p.g * t8 * t82;
+    let t251 = fma(p.g, fma(p.o5y, t81, -t83) - t84, t249 + t250);
+    let t252 = t6 * t245;
+    let t253 = p.g * t7 * t85;
+    let t254 = fma(p.g, fma(p.o5x, t88, t86), t252 + t253);
+    let t255 = t4 * t254;
+    let t256 = t5 * t251;
+    let t257 = t243 + t244;
+    let t258 = t249 + t250;
+    let t259 = 1.0 / t236;
+    let t260 = (fma(-t92, t93, fma(p.i2yz, t16, p.i2xz * t15)) + t233) * t259;
+    let t261 = t235 * t259;
+    let t262 = t228 * t259;
+    let t263 = t212 * t259;
+    let t264 = t196 * t259;
+    let t265 = t180 * t259;
+    let t266 = fma(
+        -t236 * t260,
+        t260,
+        fma(-p.c2z, t93, p.i2zz + t94)
+            + (fma(-t97, t105, fma(t22, t103, t21 * t102) + t107) + t223),
+    );
+    let t267 = 1.0 / t266;
+    let t268 = t267
+        * fma(
+            -t236 * t260,
+            t261,
+            fma(t25, t233, t19 * (fma(-t97, t104, fma(t22, t100, t21 * t99)) + t221)),
+        );
+    let t269 = t267 * fma(-t236 * t260, t262, t227);
+    let t270 = t267 * fma(-t236 * t260, t263, t211);
+    let t271 = t267 * fma(-t236 * t260, t264, t195);
+    let t272 = t267 * fma(-t236 * t260, t265, t179);
+    let t12_f = fma(
+        -t236 * t261,
+        t261,
         fma(
-            t104,
-            t113 + t258,
+            t95,
+            fma(t25, t230, fma(-t19, t231, t95 * (p.m3 + t216))),
             fma(
-                t15,
-                fma(-t107, t114, fma(t23, t112, t22 * t111)) + t265,
-                t16 * (fma(-t107, t113, fma(t23, t109, t22 * t108)) + t263),
-            ),
-        ),
-    ) * t298;
-    let t300 = t269 * t298;
-    let t301 = t253 * t298;
-    let t302 = t237 * t298;
-    let t303 = t221 * t298;
-    let t304 = t205 * t298;
-    let t15_f = fma(
-        t104,
-        fma(-t16, t273, t104 * t272),
-        fma(
-            t103,
-            fma(t15, t273, t103 * t272),
-            fma(
-                t15,
-                fma(
-                    t103,
-                    t273,
-                    fma(
-                        t15,
-                        fma(
-                            -t106,
-                            t114,
-                            fma(
-                                t15,
-                                fma(p.i2zz, t15, fma(p.i2yz, t21, p.i2xz * t20)),
-                                fma(t21, t112, t20 * t111),
-                            ) + t116,
-                        ) + t264,
-                        t16 * t274,
-                    ),
-                ),
-                t16
+                t25,
+                t235,
+                t19
                     * fma(
-                        -t104,
-                        t273,
+                        -t95,
+                        t231,
                         fma(
-                            t15,
-                            t274,
-                            t16
+                            t25,
+                            t232,
+                            t19
                                 * (fma(
-                                    -t105,
-                                    t113,
-                                    fma(t16, t110, fma(t19, t109, t18 * t108)),
-                                ) + t116 + t261),
+                                    -t96,
+                                    t104,
+                                    fma(t19, t101, fma(t18, t100, t17 * t99)),
+                                ) + t107 + t220),
                         ),
                     ),
             ),
         ),
     );
-    let t305 = fma(-t275 * t299, t299, t15_f);
-    let t306 = 1.0 / t305;
-    let t16_f = fma(t104, t271, fma(t103, t270, fma(t15, t268, t16 * t267)));
-    let t307 = t306 * fma(-t275 * t299, t300, t16_f);
-    let t17_f = fma(t104, t255, fma(t103, t254, fma(t15, t252, t16 * t251)));
-    let t308 = t306 * fma(-t275 * t299, t301, t17_f);
-    let t18_f = fma(t104, t239, fma(t103, t238, fma(t15, t236, t16 * t235)));
-    let t309 = t306 * fma(-t275 * t299, t302, t18_f);
-    let t19_f = fma(t104, t223, fma(t103, t222, fma(t15, t220, t16 * t219)));
-    let t310 = t306 * fma(-t275 * t299, t303, t19_f);
-    let t20_f = fma(t104, t207, fma(t103, t206, fma(t15, t204, t16 * t203)));
-    let t311 = t306 * fma(-t275 * t299, t304, t20_f);
-    let t21_f = fma(t117, t270, fma(t34, t269, fma(t30, t268, t26 * t267)));
-    let t22_f = fma(
-        -t275 * t300,
-        t300,
-        fma(t119, fma(t26, t259, fma(-t30, t258, t119 * t257)), fma(t118, t271, t21_f)),
+    let t273 = fma(-t266 * t268, t268, t12_f);
+    let t274 = 1.0 / t273;
+    let t13_f = fma(-t236 * t261, t262, fma(t95, t229, fma(t25, t228, t19 * t226)));
+    let t275 = t274 * fma(-t266 * t268, t269, t13_f);
+    let t14_f = fma(-t236 * t261, t263, fma(t95, t214, fma(t25, t212, t19 * t210)));
+    let t276 = t274 * fma(-t266 * t268, t270, t14_f);
+    let t15_f = fma(-t236 * t261, t264, fma(t95, t198, fma(t25, t196, t19 * t194)));
+    let t277 = t274 * fma(-t266 * t268, t271, t15_f);
+    let t16_f = fma(-t236 * t261, t265, fma(t95, t182, fma(t25, t180, t19 * t178)));
+    let t278 = t274 * fma(-t266 * t268, t272, t16_f);
+    let t17_f = fma(
+        t108,
+        fma(t33, t219, fma(-t37, t218, t108 * t216)),
+        fma(t37, t228, fma(t33, t227, t29 * t226)),
     );
-    let t312 = fma(-t305 * t307, t307, t22_f);
-    let t313 = 1.0 / t312;
-    let t23_f = fma(t117, t254, fma(t34, t253, fma(t30, t252, t26 * t251)));
-    let t24_f = fma(-t275 * t300, t301, fma(t119, t256, fma(t118, t255, t23_f)));
-    let t314 = t313 * fma(-t305 * t307, t308, t24_f);
-    let t25_f = fma(t117, t238, fma(t34, t237, fma(t30, t236, t26 * t235)));
-    let t26_f = fma(-t275 * t300, t302, fma(t119, t240, fma(t118, t239, t25_f)));
-    let t315 = t313 * fma(-t305 * t307, t309, t26_f);
-    let t27_f = fma(t117, t222, fma(t34, t221, fma(t30, t220, t26 * t219)));
-    let t28_f = fma(-t275 * t300, t303, fma(t119, t224, fma(t118, t223, t27_f)));
-    let t316 = t313 * fma(-t305 * t307, t310, t28_f);
-    let t29_f = fma(t117, t206, fma(t34, t205, fma(t30, t204, t26 * t203)));
-    let t30_f = fma(-t275 * t300, t304, fma(t119, t208, fma(t118, t207, t29_f)));
-    let t317 = t313 * fma(-t305 * t307, t311, t30_f);
-    let t31_f = fma(t133, t254, fma(t46, t253, fma(t42, t252, t38 * t251)));
-    let t32_f = fma(-t275 * t301, t301, fma(t135, t256, fma(t134, t255, t31_f)));
-    let t318 = fma(-t312 * t314, t314, fma(-t305 * t308, t308, t32_f));
-    let t319 = 1.0 / t318;
-    let t33_f = fma(t133, t238, fma(t46, t237, fma(t42, t236, t38 * t235)));
-    let t34_f = fma(-t275 * t301, t302, fma(t135, t240, fma(t134, t239, t33_f)));
-    let t320 = t319 * fma(-t312 * t314, t315, fma(-t305 * t308, t309, t34_f));
-    let t35_f = fma(t133, t222, fma(t46, t221, fma(t42, t220, t38 * t219)));
-    let t36_f = fma(-t275 * t301, t303, fma(t135, t224, fma(t134, t223, t35_f)));
-    let t321 = t319 * fma(-t312 * t314, t316, fma(-t305 * t308, t310, t36_f));
-    let t37_f = fma(t133, t206, fma(t46, t205, fma(t42, t204, t38 * t203)));
-    let t38_f = fma(-t275 * t301, t304, fma(t135, t208, fma(t134, t207, t37_f)));
-    let t322 = t319 * fma(-t312 * t314, t317, fma(-t305 * t308, t311, t38_f));
-    let t39_f = fma(t149, t238, fma(t45, t237, fma(t41, t236, t37 * t235)));
-    let t40_f = fma(-t275 * t302, t302, fma(t151, t240, fma(t150, t239, t39_f)));
-    let t323 = fma(
-        -t318 * t320,
-        t320,
-        fma(-t312 * t315, t315, fma(-t305 * t309, t309, t40_f)),
+    let t18_f = fma(
+        -t236 * t262,
+        t262,
+        fma(t110, fma(t29, t218, fma(-t33, t217, t110 * t216)), fma(t109, t229, t17_f)),
     );
-    let t324 = 1.0 / t323;
-    let t41_f = fma(t149, t222, fma(t45, t221, fma(t41, t220, t37 * t219)));
-    let t42_f = fma(-t275 * t302, t303, fma(t151, t224, fma(t150, t223, t41_f)));
-    let t325 = t324
+    let t279 = fma(-t273 * t275, t275, fma(-t266 * t269, t269, t18_f));
+    let t280 = 1.0 / t279;
+    let t19_f = fma(t108, t213, fma(t37, t212, fma(t33, t211, t29 * t210)));
+    let t20_f = fma(-t236 * t262, t263, fma(t110, t215, fma(t109, t214, t19_f)));
+    let t281 = t280 * fma(-t273 * t275, t276, fma(-t266 * t269, t270, t20_f));
+    let t21_f = fma(t108, t197, fma(t37, t196, fma(t33, t195, t29 * t194)));
+    let t22_f = fma(-t236 * t262, t264, fma(t110, t199, fma(t109, t198, t21_f)));
+    let t282 = t280 * fma(-t273 * t275, t277, fma(-t266 * t269, t271, t22_f));
+    let t23_f = fma(t108, t181, fma(t37, t180, fma(t33, t179, t29 * t178)));
+    let t24_f = fma(-t236 * t262, t265, fma(t110, t183, fma(t109, t182, t23_f)));
+    let t283 = t280 * fma(-t273 * t275, t278, fma(-t266 * t269, t272, t24_f));
+    let t25_f = fma(t124, t213, fma(t36, t212, fma(t32, t211, t28 * t210)));
+    let t26_f = fma(-t236 * t263, t263, fma(t126, t215, fma(t125, t214, t25_f)));
+    let t284 = fma(
+        -t279 * t281,
+        t281,
+        fma(-t273 * t276, t276, fma(-t266 * t270, t270, t26_f)),
+    );
+    let t285 = 1.0 / t284;
+    let t27_f = fma(t124, t197, fma(t36, t196, fma(t32, t195, t28 * t194)));
+    let t28_f = fma(-t236 * t263, t264, fma(t126, t199, fma(t125, t198, t27_f)));
+    let t286 = t285
         * fma(
-            -t318 * t320,
-            t321,
-            fma(-t312 * t315, t316, fma(-t305 * t309, t310, t42_f)),
+            -t279 * t281,
+            t282,
+            fma(-t273 * t276, t277, fma(-t266 * t270, t271, t28_f)),
         );
-    let t43_f = fma(t149, t206, fma(t45, t205, fma(t41, t204, t37 * t203)));
-    let t44_f = fma(-t275 * t302, t304, fma(t151, t208, fma(t150, t207, t43_f)));
-    let t326 = t324
+    let t29_f = fma(t124, t181, fma(t36, t180, fma(t32, t179, t28 * t178)));
+    let t30_f = fma(-t236 * t263, t265, fma(t126, t183, fma(t125, t182, t29_f)));
+    let t287 = t285
         * fma(
-            -t318 * t320,
-            t322,
-            fma(-t312 * t315, t317, fma(-t305 * t309, t311, t44_f)),
+            -t279 * t281,
+            t283,
+            fma(-t273 * t276, t278, fma(-t266 * t270, t272, t30_f)),
         );
-    let t45_f = fma(t165, t222, fma(t65, t221, fma(t62, t220, t59 * t219)));
-    let t46_f = fma(-t275 * t303, t303, fma(t167, t224, fma(t166, t223, t45_f)));
-    let t47_f = fma(
-        -t318 * t321,
-        t321,
-        fma(-t312 * t316, t316, fma(-t305 * t310, t310, t46_f)),
+    let t31_f = fma(t140, t197, fma(t56, t196, fma(t53, t195, t50 * t194)));
+    let t32_f = fma(-t236 * t264, t264, fma(t142, t199, fma(t141, t198, t31_f)));
+    let t33_f = fma(
+        -t279 * t282,
+        t282,
+        fma(-t273 * t277, t277, fma(-t266 * t271, t271, t32_f)),
     );
-    let t327 = fma(-t323 * t325, t325, t47_f);
-    let t328 = 1.0 / t327;
-    let t48_f = fma(
-        -t305 * t310,
-        t311,
+    let t288 = fma(-t284 * t286, t286, t33_f);
+    let t289 = 1.0 / t288;
+    let t34_f = fma(
+        -t266 * t271,
+        t272,
         fma(
-            -t275 * t303,
-            t304,
+            -t236 * t264,
+            t265,
             fma(
-                t12,
+                t11,
                 fma(-p.m7 * p.c7x, p.c7z, p.i7xz),
-                t11 * fma(-p.m7 * p.c7y, p.c7z, p.i7yz),
+                t10 * fma(-p.m7 * p.c7y, p.c7z, p.i7yz),
             ),
         ),
     );
-    let t329 = t328
+    let t290 = t289
         * fma(
-            -t323 * t325,
-            t326,
-            fma(-t318 * t321, t322, fma(-t312 * t316, t317, t48_f)),
+            -t284 * t286,
+            t287,
+            fma(-t279 * t282, t283, fma(-t273 * t277, t278, t34_f)),
         );
-    let t330 = q1 - x_ref[0];
-    let t331 = q2 - x_ref[1];
-    let t332 = q3 - x_ref[2];
-    let t333 = q4 - x_ref[3];
-    let t334 = q5 - x_ref[4];
-    let t335 = q6 - x_ref[5];
-    let t336 = q7 - x_ref[6];
-    let t337 = dq1 - x_ref[7];
-    let t338 = dq2 - x_ref[8];
-    let t339 = dq3 - x_ref[9];
-    let t340 = dq4 - x_ref[10];
-    let t341 = dq5 - x_ref[11];
-    let t342 = dq6 - x_ref[12];
-    let t343 = dq7 - x_ref[13];
-    let t49_f = fma(s4_8, t333, fma(s3_8, t332, fma(s2_8, t331, s1_8 * t330)));
-    let t50_f = fma(s7_8, t336, fma(s6_8, t335, fma(s5_8, t334, t49_f)));
-    let t51_f = fma(s8_10, t339, fma(s8_9, t338, fma(s8_8, t337, t50_f)));
-    let t52_f = fma(s8_13, t342, fma(s8_12, t341, fma(s8_11, t340, t51_f)));
-    let t344 = fma(s8_14, t343, t52_f);
-    let t53_f = fma(s4_9, t333, fma(s3_9, t332, fma(s2_9, t331, s1_9 * t330)));
-    let t54_f = fma(s7_9, t336, fma(s6_9, t335, fma(s5_9, t334, t53_f)));
-    let t55_f = fma(s9_10, t339, fma(s9_9, t338, fma(s8_9, t337, t54_f)));
-    let t56_f = fma(s9_13, t342, fma(s9_12, t341, fma(s9_11, t340, t55_f)));
-    let t345 = fma(-t299, t344, fma(s9_14, t343, t56_f));
-    let t57_f = fma(s4_10, t333, fma(s3_10, t332, fma(s2_10, t331, s1_10 * t330)));
-    let t58_f = fma(s7_10, t336, fma(s6_10, t335, fma(s5_10, t334, t57_f)));
-    let t59_f = fma(s10_10, t339, fma(s9_10, t338, fma(s8_10, t337, t58_f)));
-    let t60_f = fma(s10_13, t342, fma(s10_12, t341, fma(s10_11, t340, t59_f)));
-    let t346 = fma(-t307, t345, fma(-t300, t344, fma(s10_14, t343, t60_f)));
-    let t61_f = fma(s4_11, t333, fma(s3_11, t332, fma(s2_11, t331, s1_11 * t330)));
-    let t62_f = fma(s7_11, t336, fma(s6_11, t335, fma(s5_11, t334, t61_f)));
-    let t63_f = fma(s10_11, t339, fma(s9_11, t338, fma(s8_11, t337, t62_f)));
-    let t64_f = fma(s11_13, t342, fma(s11_12, t341, fma(s11_11, t340, t63_f)));
-    let t65_f = fma(-t308, t345, fma(-t301, t344, fma(s11_14, t343, t64_f)));
-    let t347 = fma(-t314, t346, t65_f);
-    let t66_f = fma(s4_12, t333, fma(s3_12, t332, fma(s2_12, t331, s1_12 * t330)));
-    let t67_f = fma(s7_12, t336, fma(s6_12, t335, fma(s5_12, t334, t66_f)));
-    let t68_f = fma(s10_12, t339, fma(s9_12, t338, fma(s8_12, t337, t67_f)));
-    let t69_f = fma(s12_13, t342, fma(s12_12, t341, fma(s11_12, t340, t68_f)));
-    let t70_f = fma(-t309, t345, fma(-t302, t344, fma(s12_14, t343, t69_f)));
-    let t348 = fma(-t320, t347, fma(-t315, t346, t70_f));
-    let t71_f = fma(s4_13, t333, fma(s3_13, t332, fma(s2_13, t331, s1_13 * t330)));
-    let t72_f = fma(s7_13, t336, fma(s6_13, t335, fma(s5_13, t334, t71_f)));
-    let t73_f = fma(s10_13, t339, fma(s9_13, t338, fma(s8_13, t337, t72_f)));
-    let t74_f = fma(s13_13, t342, fma(s12_13, t341, fma(s11_13, t340, t73_f)));
-    let t75_f = fma(-t310, t345, fma(-t303, t344, fma(s13_14, t343, t74_f)));
-    let t349 = fma(-t325, t348, fma(-t321, t347, fma(-t316, t346, t75_f)));
-    let t76_f = fma(
-        -t305 * t311,
-        t311,
-        fma(-t275 * t304, t304, fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz)),
+    let t291 = q1 - x_ref[0];
+    let t292 = q2 - x_ref[1];
+    let t293 = q3 - x_ref[2];
+    let t294 = q4 - x_ref[3];
+    let t295 = q5 - x_ref[4];
+    let t296 = q6 - x_ref[5];
+    let t297 = q7 - x_ref[6];
+    let t298 = dq1 - x_ref[7];
+    let t299 = dq2 - x_ref[8];
+    let t300 = dq3 - x_ref[9];
+    let t301 = dq4 - x_ref[10];
+    let t302 = dq5 - x_ref[11];
+    let t303 = dq6 - x_ref[12];
+    let t304 = dq7 - x_ref[13];
+    let t35_f = fma(s4_8, t294, fma(s3_8, t293, fma(s2_8, t292, s1_8 * t291)));
+    let t36_f = fma(s7_8, t297, fma(s6_8, t296, fma(s5_8, t295, t35_f)));
+    let t37_f = fma(s8_10, t300, fma(s8_9, t299, fma(s8_8, t298, t36_f)));
+    let t38_f = fma(s8_13, t303, fma(s8_12, t302, fma(s8_11, t301, t37_f)));
+    let t305 = fma(s8_14, t304, t38_f);
+    let t39_f = fma(s4_9, t294, fma(s3_9, t293, fma(s2_9, t292, s1_9 * t291)));
+    let t40_f = fma(s7_9, t297, fma(s6_9, t296, fma(s5_9, t295, t39_f)));
+    let t41_f = fma(s9_10, t300, fma(s9_9, t299, fma(s8_9, t298, t40_f)));
+    let t42_f = fma(s9_13, t303, fma(s9_12, t302, fma(s9_11, t301, t41_f)));
+    let t306 = fma(-t260, t305, fma(s9_14, t304, t42_f));
+    let t43_f = fma(s4_10, t294, fma(s3_10, t293, fma(s2_10, t292, s1_10 * t291)));
+    let t44_f = fma(s7_10, t297, fma(s6_10, t296, fma(s5_10, t295, t43_f)));
+    let t45_f = fma(s10_10, t300, fma(s9_10, t299, fma(s8_10, t298, t44_f)));
+    let t46_f = fma(s10_13, t303, fma(s10_12, t302, fma(s10_11, t301, t45_f)));
+    let t307 = fma(-t268, t306, fma(-t261, t305, fma(s10_14, t304, t46_f)));
+    let t47_f = fma(s4_11, t294, fma(s3_11, t293, fma(s2_11, t292, s1_11 * t291)));
+    let t48_f = fma(s7_11, t297, fma(s6_11, t296, fma(s5_11, t295, t47_f)));
+    let t49_f = fma(s10_11, t300, fma(s9_11, t299, fma(s8_11, t298, t48_f)));
+    let t50_f = fma(s11_13, t303, fma(s11_12, t302, fma(s11_11, t301, t49_f)));
+    let t51_f = fma(-t269, t306, fma(-t262, t305, fma(s11_14, t304, t50_f)));
+    let t308 = fma(-t275, t307, t51_f);
+    let t52_f = fma(s4_12, t294, fma(s3_12, t293, fma(s2_12, t292, s1_12 * t291)));
+    let t53_f = fma(s7_12, t297, fma(s6_12, t296, fma(s5_12, t295, t52_f)));
+    let t54_f = fma(s10_12, t300, fma(s9_12, t299, fma(s8_12, t298, t53_f)));
+    let t55_f = fma(s12_13, t303, fma(s12_12, t302, fma(s11_12, t301, t54_f)));
+    let t56_f = fma(-t270, t306, fma(-t263, t305, fma(s12_14, t304, t55_f)));
+    let t309 = fma(-t281, t308, fma(-t276, t307, t56_f));
+    let t57_f = fma(s4_13, t294, fma(s3_13, t293, fma(s2_13, t292, s1_13 * t291)));
+    let t58_f = fma(s7_13, t297, fma(s6_13, t296, fma(s5_13, t295, t57_f)));
+    let t59_f = fma(s10_13, t300, fma(s9_13, t299, fma(s8_13, t298, t58_f)));
+    let t60_f = fma(s13_13, t303, fma(s12_13, t302, fma(s11_13, t301, t59_f)));
+    let t61_f = fma(-t271, t306, fma(-t264, t305, fma(s13_14, t304, t60_f)));
+    let t310 = fma(-t286, t309, fma(-t282, t308, fma(-t277, t307, t61_f)));
+    let t62_f = fma(
+        -t266 * t272,
+        t272,
+        fma(-t236 * t265, t265, fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz)),
     );
-    let t77_f = fma(
-        -t323 * t326,
-        t326,
-        fma(-t318 * t322, t322, fma(-t312 * t317, t317, t76_f)),
+    let t63_f = fma(
+        -t284 * t287,
+        t287,
+        fma(-t279 * t283, t283, fma(-t273 * t278, t278, t62_f)),
     );
-    let t78_f = fma(s4_14, t333, fma(s3_14, t332, fma(s2_14, t331, s1_14 * t330)));
-    let t79_f = fma(s7_14, t336, fma(s6_14, t335, fma(s5_14, t334, t78_f)));
-    let t80_f = fma(s10_14, t339, fma(s9_14, t338, fma(s8_14, t337, t79_f)));
-    let t81_f = fma(s13_14, t342, fma(s12_14, t341, fma(s11_14, t340, t80_f)));
-    let t82_f = fma(-t311, t345, fma(-t304, t344, fma(s14_14, t343, t81_f)));
-    let t83_f = fma(-t326, t348, fma(-t322, t347, fma(-t317, t346, t82_f)));
-    let t350 = (1.0 / fma(-t327 * t329, t329, t77_f)) * fma(-t329, t349, t83_f);
-    let t351 = fma(-t329, t350, t328 * t349);
-    let t352 = fma(-t326, t350, fma(-t325, t351, t324 * t348));
-    let t353 = fma(-t322, t350, fma(-t321, t351, fma(-t320, t352, t319 * t347)));
-    let t84_f = fma(-t316, t351, fma(-t315, t352, fma(-t314, t353, t313 * t346)));
-    let t354 = fma(-t317, t350, t84_f);
-    let t85_f = fma(-t309, t352, fma(-t308, t353, fma(-t307, t354, t306 * t345)));
-    let t355 = fma(-t311, t350, fma(-t310, t351, t85_f));
-    let t86_f = fma(-t301, t353, fma(-t300, t354, fma(-t299, t355, t298 * t344)));
+    let t64_f = fma(s4_14, t294, fma(s3_14, t293, fma(s2_14, t292, s1_14 * t291)));
+    let t65_f = fma(s7_14, t297, fma(s6_14, t296, fma(s5_14, t295, t64_f)));
+    let t66_f = fma(s10_14, t300, fma(s9_14, t299, fma(s8_14, t298, t65_f)));
+    let t67_f = fma(s13_14, t303, fma(s12_14, t302, fma(s11_14, t301, t66_f)));
+    let t68_f = fma(-t272, t306, fma(-t265, t305, fma(s14_14, t304, t67_f)));
+    let t69_f = fma(-t287, t309, fma(-t283, t308, fma(-t278, t307, t68_f)));
+    let t311 = (1.0 / fma(-t288 * t290, t290, t63_f)) * fma(-t290, t310, t69_f);
+    let t312 = fma(-t290, t311, t289 * t310);
+    let t313 = fma(-t287, t311, fma(-t286, t312, t285 * t309));
+    let t314 = fma(-t283, t311, fma(-t282, t312, fma(-t281, t313, t280 * t308)));
+    let t70_f = fma(-t277, t312, fma(-t276, t313, fma(-t275, t314, t274 * t307)));
+    let t315 = fma(-t278, t311, t70_f);
+    let t71_f = fma(-t270, t313, fma(-t269, t314, fma(-t268, t315, t267 * t306)));
+    let t316 = fma(-t272, t311, fma(-t271, t312, t71_f));
+    let t72_f = fma(-t262, t314, fma(-t261, t315, fma(-t260, t316, t259 * t305)));
     [
         -(1.0 / p.r_weight[0])
-            * fma(-t304, t350, fma(-t303, t351, fma(-t302, t352, t86_f))),
+            * fma(-t265, t311, fma(-t264, t312, fma(-t263, t313, t72_f))),
         fma(
             -1.0 / p.r_weight[1],
-            t355,
+            t316,
             fma(
-                t2,
+                t1,
                 fma(
                     p.g,
                     fma(
@@ -10828,20 +9483,20 @@ pub fn control(
                         p.c3z,
                         fma(p.m2, p.c2y, p.o3y * (p.m3 + p.m4 + p.m5 + p.m6 + p.m7)),
                     ),
-                    fma(t5, t290, t6 * t278),
+                    fma(t4, t251, t5 * t239),
                 ),
-                t1
+                t0
                     * fma(
                         -p.g * p.m2,
                         p.c2x,
                         fma(
-                            t4,
-                            t287,
-                            t3
+                            t3,
+                            t248,
+                            t2
                                 * fma(
                                     p.g,
-                                    fma(p.o4x, -p.m4 - p.m5 - p.m6 - p.m7, -t99),
-                                    fma(t6, t281, t5 * t278),
+                                    fma(p.o4x, -p.m4 - p.m5 - p.m6 - p.m7, -t90),
+                                    fma(t5, t242, t4 * t239),
                                 ),
                         ),
                     ),
@@ -10849,61 +9504,61 @@ pub fn control(
         ),
         fma(
             -1.0 / p.r_weight[2],
-            t354,
-            t2
+            t315,
+            t1
                 * fma(
-                    t3,
-                    t287,
-                    t4
+                    t2,
+                    t248,
+                    t3
                         * fma(
                             p.g,
-                            fma(p.o4x, p.m4 + p.m5 + p.m6 + p.m7, t99),
-                            t294 + t295,
+                            fma(p.o4x, p.m4 + p.m5 + p.m6 + p.m7, t90),
+                            t255 + t256,
                         ),
                 ),
         ),
         fma(
             -1.0 / p.r_weight[3],
-            t353,
-            fma(t2 * t3, fma(t5, t281, t6 * t293), t1 * (t294 + t295)),
+            t314,
+            fma(t1 * t2, fma(t4, t242, t5 * t254), t0 * (t255 + t256)),
         ),
         fma(
             -1.0 / p.r_weight[4],
-            t352,
+            t313,
             fma(
-                t1 * t6,
-                fma(p.g * t7, t94, t8 * t277),
-                t2 * fma(t4, t291 + t292, t3 * t5 * (t285 + t286)),
+                t0 * t5,
+                fma(p.g * t6, t85, t7 * t238),
+                t1 * fma(t3, t252 + t253, t2 * t4 * (t246 + t247)),
             ),
         ),
         fma(
             -1.0 / p.r_weight[5],
-            t351,
+            t312,
             fma(
-                t1,
-                fma(t6 * t7, t297, t5 * t296),
-                t2 * fma(t4 * t8, t297, t3 * fma(t6, t296, t5 * t7 * (t279 + t280))),
+                t0,
+                fma(t5 * t6, t258, t4 * t257),
+                t1 * fma(t3 * t7, t258, t2 * fma(t5, t257, t4 * t6 * (t240 + t241))),
             ),
         ),
         fma(
             -1.0 / p.r_weight[6],
-            t350,
+            t311,
             fma(
-                t1,
+                t0,
                 fma(
-                    p.g * p.m7 * t5 * t10,
-                    t80,
-                    t6 * fma(p.g * p.m7 * t8, t13 - t14, p.g * p.m7 * t7 * t9 * t80),
+                    p.g * p.m7 * t4 * t9,
+                    t71,
+                    t5 * fma(p.g * p.m7 * t7, t12 - t13, p.g * p.m7 * t6 * t8 * t71),
                 ),
-                t2
+                t1
                     * fma(
-                        t4,
-                        fma(p.g * p.m7 * t8 * t9, t80, p.g * p.m7 * t7 * t98),
-                        t3
+                        t3,
+                        fma(p.g * p.m7 * t7 * t8, t71, p.g * p.m7 * t6 * t89),
+                        t2
                             * fma(
-                                p.g * p.m7 * t6 * t10,
-                                t80,
-                                t5 * fma(p.g * p.m7 * t8, t98, p.g * p.m7 * t7 * t9 * t89),
+                                p.g * p.m7 * t5 * t9,
+                                t71,
+                                t4 * fma(p.g * p.m7 * t7, t89, p.g * p.m7 * t6 * t8 * t80),
                             ),
                     ),
             ),

@@ -167,337 +167,287 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let t7 = q5.sin();
     let t8 = q6.cos();
     let t9 = q6.sin();
-    let t10 = t0 * t3;
-    let t11 = t1 * t2;
-    let t12 = t2 * t4 * t6;
-    let t13 = t3 * t7;
-    let t14 = t2 * t4 * t7;
-    let t15 = t3 * t6;
-    let t16 = -t14 - t15;
-    let t17 = t3 * t4 * t6;
-    let t18 = t2 * t7;
-    let t19 = t17 + t18;
-    let t20 = t3 * t4 * t7;
-    let t21 = t2 * t6;
-    let t22 = t21 - t20;
-    let t23 = p.r2y * p.r2y;
-    let t24 = p.a2 * t3;
-    let t25 = p.a3 + p.r3x;
-    let t26 = p.r3z * p.r3z;
-    let t27 = p.d3 * t5;
-    let t28 = p.a3 * t4;
-    let t29 = p.i6zz * t5 * t7;
-    let t30 = p.i6zz * t6;
-    let t31 = p.i6xx * t9 * t9;
-    let t32 = t9 * t9;
-    let t33 = p.a3 * p.m6 * p.r6z * t7;
-    let t34 = p.m6 * p.r6z * p.r6z;
-    let t35 = p.i6yy * t9 * t9;
-    let t36 = 1.0 - t32;
-    let t37 = p.i6xx * t36;
-    let t38 = p.i5xx - p.i5zz - p.i6zz + t34 + t35 + t37;
-    let t39 = t7 * t38;
-    let t40 = t7 * t7 * t38;
-    let t41 = fma(2.0, t32, -1.0);
-    let t42 = p.i6xx * t41;
-    let t43 = fma(-2.0, t32, 1.0);
-    let t44 = p.i6yy * t43;
-    let t45 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t42 + t44;
-    let t46 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t40 + t42 + t44;
-    let t47 = p.i6yy - p.i6xx;
-    let t48 = t5 * fma(2.0 * t4 * t6 * t8 * t9, t47, t5 * t46);
-    let t49 = p.i6xx * (t32 - 1.0);
-    let t50 = p.i5zz - p.i5xx + p.i6zz - t34 - t35 + t49;
-    let t51 = t7 * t50;
-    let t52 = p.a3 * p.m6 * p.r6z * t4;
-    let t53 = t7 * (t51 + t52);
-    let t54 = -p.m3 - p.m4 - p.m5 - p.m6;
-    let t55 = p.a3 * t54;
-    let t56 = p.m3 * p.r3x;
-    let t57 = p.a3 * fma(-2.0, t56, t55);
-    let t58 = p.m4 + p.m5 + p.m6;
-    let t59 = p.d4 * t58;
-    let t60 = p.m4 * p.r4y;
-    let t61 = p.m6 * p.r6z * t6;
-    let t62 = p.d4 * fma(2.0, t61, fma(2.0, t60, t59));
-    let t63 = p.r3x * p.r3x;
-    let t64 = p.m3 * (t26 - t63);
-    let t65 = p.m4 * p.r4y * p.r4y;
-    let t66 = fma(
-        2.0,
-        t53,
-        p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t34 + t35 + t37
-            + t48,
-    ) + t57 + t62 + t64 + t65;
-    let t67 = t6 * t50;
-    let t68 = p.d4 * p.m6 * p.r6z;
-    let t69 = t67 - t68;
-    let t70 = p.i6xx - p.i6yy;
-    let t71 = p.m3 * p.r3z;
-    let t72 = t59 + t60 + t61 + t71;
-    let t73 = p.m3 * p.r3x * p.r3z;
-    let t74 = fma(p.a3, t72, t7 * fma(t5 * t8 * t9, t70, t4 * t69)) + t73;
-    let t75 = p.m6 * p.r6z * t4 * t7;
-    let t76 = t55 - t56 + t75;
-    let t77 = t5
-        * fma(
-            2.0 * t4 * t6 * t8 * t9,
-            t70,
-            t5
-                * fma(
-                    p.i6yy,
-                    t41,
-                    fma(
-                        p.i6xx,
-                        t43,
-                        fma(t7 * t7, t50, p.i4xx - p.i4zz + p.i5xx - p.i5yy),
-                    ),
-                ),
-        );
-    let t78 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
-    let t79 = p.d4 * (-p.m4 - p.m5 - p.m6);
-    let t80 = t2 * t76;
-    let t81 = p.m2 * p.r2x;
-    let t82 = p.r2x * p.r2x;
-    let t83 = fma(t6, t38, t68);
-    let t84 = fma(t5 * t8 * t9, t47, t4 * t83);
-    let t85 = t7 * t84;
-    let t86 = t79 - t60 - t61 - t71;
-    let t87 = t2 * t86;
-    let t88 = p.a3 * t86;
-    let t89 = t2 * (t56 - t75 + t78);
-    let t90 = p.a2 * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6);
-    let t91 = p.m6 * p.r6z * (t27 - t28);
-    let t92 = t5 * t6 * t8 * t9 * t70;
-    let t93 = fma(
-        p.m3 * p.r3y,
-        t25,
-        fma(p.d3, t76, fma(t5, fma(2.0, t92, fma(t4, t46, -t33)), t6 * t8 * t9 * t47)),
+    let t10 = p.i6zz * t5 * t7;
+    let t11 = p.i6zz * t6;
+    let t12 = t0;
+    let t13 = -t1;
+    let t14 = p.a2 * t0;
+    let t15 = t1;
+    let t16 = p.a2 * t1;
+    let t17 = t2 * t12;
+    let t18 = t3 * t12;
+    let t19 = fma(t3, t13, t17);
+    let t20 = fma(t2, t13, -t18);
+    let t21 = fma(p.a3 * t3, t13, fma(p.a3 * t2, t12, t14));
+    let t22 = fma(t2, t15, t18);
+    let t23 = fma(-t3, t15, t17);
+    let t24 = fma(p.a3 * t3, t12, fma(p.a3 * t2, t15, t16));
+    let t25 = t4 * t19;
+    let t26 = t5 * t19;
+    let t27 = fma(p.d4, t20, t21);
+    let t28 = t4 * t22;
+    let t29 = t5 * t22;
+    let t30 = fma(p.d4, t23, t24);
+    let t31 = -t5;
+    let t32 = t4;
+    let t33 = fma(t7, t20, t6 * t25);
+    let t34 = -t26;
+    let t35 = fma(-t7, t25, t6 * t20);
+    let t36 = fma(t7, t23, t6 * t28);
+    let t37 = -t29;
+    let t38 = fma(-t7, t28, t6 * t23);
+    let t39 = t6 * t31;
+    let t40 = -t32;
+    let t41 = -t7 * t31;
+    let t42 = fma(t9, t34, t8 * t33);
+    let t43 = fma(-t9, t33, t8 * t34);
+    let t44 = fma(t9, t37, t8 * t36);
+    let t45 = fma(-t9, t36, t8 * t37);
+    let t46 = fma(t9, t40, t8 * t39);
+    let t47 = fma(-t9, t39, t8 * t40);
+    let t48 = t7 * t8 * t9 * (p.i6yy - p.i6xx);
+    let t49 = fma(p.r2y, t13, fma(p.r2x, t12, t14));
+    let t50 = fma(p.r2y, t12, fma(p.r2x, t15, t16));
+    let t51 = p.m2 * t50;
+    let t52 = p.m2 * fma(t50, t50, fma(t49, t49, p.r2z * p.r2z));
+    let t53 = -t14;
+    let t54 = fma(p.r3z, t20, fma(p.r3x, t19, t21));
+    let t55 = fma(p.r3z, t23, fma(p.r3x, t22, t24));
+    let t56 = p.d3 - p.r3y;
+    let t57 = p.m3 * t55;
+    let t58 = p.m3 * t56;
+    let t59 = p.m3 * fma(t56, t56, fma(t55, t55, t54 * t54));
+    let t60 = -p.d3 * t23;
+    let t61 = p.d3 * t20;
+    let t62 = fma(-t20, t24, t21 * t23);
+    let t63 = fma(p.r4y, t20, t27);
+    let t64 = fma(p.r4y, t23, t30);
+    let t65 = p.m4 * t63;
+    let t66 = p.m4 * t64;
+    let t67 = p.d3 * p.m4;
+    let t68 = p.d3 * p.d3;
+    let t69 = p.m4 * (fma(t64, t64, t63 * t63) + t68);
+    let t70 = fma(-p.d3, t29, t30 * t32);
+    let t71 = fma(-t27, t32, p.d3 * t26);
+    let t72 = p.m5 * t27;
+    let t73 = p.m5 * t30;
+    let t74 = p.d3 * p.m5;
+    let t75 = p.m5 * fma(t30, t30, fma(t27, t27, t68));
+    let t76 = fma(-p.d3, t38, t30 * t41);
+    let t77 = fma(p.r6z, t35, t27);
+    let t78 = fma(p.r6z, t38, t30);
+    let t79 = fma(p.r6z, t41, p.d3);
+    let t80 = p.m6 * t77;
+    let t81 = p.m6 * t78;
+    let t82 = p.m6 * t79;
+    let t83 = p.m6 * fma(t79, t79, fma(t78, t78, t77 * t77));
+    let t84 = fma(
+        -t78,
+        t80,
+        fma(p.i6zz * t35, t38, fma(p.i6yy * t43, t45, p.i6xx * t42 * t44)),
     );
-    let t94 = p.m3 * p.r3y * p.r3z;
-    let t95 = t4 * t8 * t9 * t47;
-    let t96 = t7 * fma(t5, t69, t95);
-    let t97 = fma(
-        t0,
-        fma(-p.m2 * p.r2y, p.r2z, fma(t2, fma(p.d3, t86, t94 + t96), t3 * t93)),
-        t1
-            * fma(
-                -p.m2 * p.r2x,
-                p.r2z,
-                fma(
-                    p.a2,
-                    fma(
-                        -p.m6 * p.r6z * t5,
-                        t7,
-                        fma(p.m3, p.r3y, fma(-p.m2, p.r2z, p.d3 * t54)),
-                    ),
-                    fma(
-                        t3,
-                        fma(p.d3, t72, t7 * fma(t4 * t8 * t9, t70, t5 * t83)) - t94,
-                        t2 * t93,
-                    ),
-                ),
-            ),
+    let t85 = fma(
+        -t79,
+        t80,
+        fma(p.i6zz * t35, t41, fma(p.i6yy * t43, t47, p.i6xx * t42 * t46)),
     );
-    let t98 = fma(-p.a3 * p.m6, p.r6z, t4 * t7 * t38);
-    let t99 = fma(
-        p.m3 * p.r3y,
-        fma(t1, fma(-p.r3z, t3, t2 * t25), t0 * fma(p.r3z, t2, t3 * t25)),
-        fma(
-            t8 * t9,
-            fma(
-                p.i6yy,
-                fma(t0, t14 + t15, t1 * t22),
-                p.i6xx * fma(t1, t20 - t21, t0 * t16),
-            ),
-            fma(
-                p.d3,
-                fma(t1, fma(t3, t72, t80), t0 * fma(t3, t76, t87)),
-                t5
-                    * fma(
-                        2.0 * t5 * t6 * t8 * t9,
-                        fma(p.i6yy, -t10 - t11, p.i6xx * (t10 + t11)),
-                        fma(
-                            t4,
-                            fma(t1 * t2, t45, t0 * t3 * t45),
-                            t7
-                                * fma(
-                                    t1,
-                                    fma(t3, t83, t2 * t98),
-                                    t0 * fma(t3, t98, t2 * t69),
-                                ),
-                        ),
-                    ),
-            ),
-        ),
+    let t86 = fma(
+        -t78,
+        t81,
+        fma(p.i6zz * t38, t38, fma(p.i6yy * t45, t45, p.i6xx * t44 * t44)) + t83,
     );
-    let t100 = fma(
-        t1 * t3,
-        -p.i4yy - p.i5zz - p.i6zz,
-        fma(
-            t0 * t2,
-            p.i4yy + p.i5zz + p.i6zz,
-            t7
-                * fma(
-                    t1,
-                    fma(t3, fma(p.m6 * p.r6z, t28 - t27, t51), t2 * t84),
-                    t0 * fma(-p.a2 * p.m6 * p.r6z, t4, fma(t2, t39 + t91, t3 * t84)),
-                ),
-        ),
+    let t87 = fma(
+        -t79,
+        t81,
+        fma(p.i6zz * t38, t41, fma(p.i6yy * t45, t47, p.i6xx * t44 * t46)),
     );
-    let t101 = p.i6yy * t36;
-    let t102 = fma(p.m6 * p.r6z, fma(p.d4, t6, p.r6z), p.i5yy + t31) + t101;
-    let t103 = t13 - t12;
-    let t104 = fma(
-        p.d3 * p.m6 * p.r6z,
-        fma(t0, t103, t1 * t19),
-        fma(
-            t8 * t9,
-            fma(
-                p.i6yy,
-                fma(t0, t19, t1 * (t12 - t13)),
-                p.i6xx * fma(t1, t103, t0 * (-t17 - t18)),
-            ),
-            t5
-                * fma(
-                    t1,
-                    fma(p.a3 * p.m6 * p.r6z * t3, t6, t2 * t102),
-                    t0 * fma(p.m6 * p.r6z * t6, fma(-p.a3, t2, -p.a2), t3 * t102),
-                ),
-        ),
+    let t88 = fma(
+        -t79,
+        t82,
+        fma(p.i6zz * t41, t41, fma(p.i6yy * t47, t47, p.i6xx * t46 * t46)) + t83,
     );
-    let t105 = p.i6zz * fma(t0, t22, t1 * t16);
-    let t106 = t3 * t86;
-    let t107 = p.a3 * (fma(-2.0, t75, 2.0 * t56) + t78);
-    let t108 = p.m3 * (t26 + t63);
-    let t109 = fma(
-        p.a2,
-        t89 + t106,
-        p.i3yy + p.i4zz + p.i5yy + t31 + t34 + t62 + t65 + t77 + t101 + t107 + t108,
-    );
-    let t110 = t7 * fma(t5, fma(p.m6 * p.r6z, t24 - p.d4, t67), t95);
-    let t111 = fma(
-        p.m6 * p.r6z * t7,
-        fma(-p.a2, t2, -p.a3),
-        fma(t4, fma(p.m6 * p.r6z, fma(t6, p.d4 - t24, p.r6z), p.i5yy + t31 + t101), t92),
-    );
-    let t112 = fma(t4, t102, t92 - t33);
-    let t113 = t7 * t8 * t9 * t47;
-    let t0_f = fma(
-        p.d4,
-        fma(-2.0, t61, fma(-2.0, t60, t79)),
-        fma(
-            p.a3,
-            fma(2.0, t56, t78),
-            fma(
-                2.0 * t7,
-                t39 - t52,
-                p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t34 - t35
-                    + t49 - t65 + t77,
-            ),
-        ),
-    );
+    let t0_f = fma(t76, t82, fma(t41, t87, fma(t38, t86, t35 * t84)));
+    let t89 = fma(-fma(-t30, t35, t27 * t38), t80, t0_f);
     let t1_f = fma(
-        p.a2,
-        fma(2.0, t89, 2.0 * t81) + t90,
+        fma(-t27, t41, p.d3 * t35),
+        t80,
+        fma(t41, t88, fma(t38, t87, t35 * t85)),
+    );
+    let t90 = fma(-t76, t81, t1_f);
+    let t91 = p.m5 + p.m6;
+    let t92 = t72 + t80;
+    let t93 = t73 + t81;
+    let t94 = t74 + t82;
+    let t95 = fma(
+        -t30,
+        t72,
+        fma(p.i5zz * t35, t38, fma(p.i5yy * t34, t37, p.i5xx * t33 * t36)),
+    ) + t84;
+    let t96 = fma(
+        -p.d3,
+        t72,
+        fma(p.i5zz * t35, t41, fma(p.i5yy * t34, t40, p.i5xx * t33 * t39)),
+    ) + t85;
+    let t97 = fma(
+        -t30,
+        t73,
+        fma(p.i5zz * t38, t38, fma(p.i5yy * t37, t37, p.i5xx * t36 * t36)) + t75,
+    ) + t86;
+    let t98 = fma(
+        -p.d3,
+        t73,
+        fma(p.i5zz * t38, t41, fma(p.i5yy * t37, t40, p.i5xx * t36 * t39)),
+    ) + t87;
+    let t99 = fma(
+        -p.d3,
+        t74,
+        fma(p.i5zz * t41, t41, fma(p.i5yy * t40, t40, p.i5xx * t39 * t39)) + t75,
+    ) + t88;
+    let t2_f = fma(t70, t94, fma(t32, t98, fma(t29, t97, t26 * t95)));
+    let t100 = fma(-fma(-t26, t30, t27 * t29), t92, t2_f);
+    let t3_f = fma(t71, t92, fma(t32, t99, fma(t29, t98, t26 * t96)));
+    let t101 = fma(-t70, t93, t3_f);
+    let t102 = p.m4 + t91;
+    let t103 = t65 + t92;
+    let t104 = t66 + t93;
+    let t105 = t67 + t94;
+    let t106 = fma(
+        -t64,
+        t65,
+        fma(p.i4zz * t26, t29, fma(p.i4yy * t20, t23, p.i4xx * t25 * t28)),
+    ) + t95;
+    let t107 = fma(
+        -t64,
+        t66,
+        fma(p.i4zz * t29, t29, fma(p.i4yy * t23, t23, p.i4xx * t28 * t28)) + t69,
+    ) + t97;
+    let t108 = fma(-p.d3, t66, fma(p.i4zz * t29, t32, p.i4xx * t28 * t31)) + t98;
+    let t109 = fma(-t62, t103, fma(t60, t105, fma(t23, t107, t20 * t106)));
+    let t110 = fma(
+        -t60,
+        t104,
         fma(
-            t3,
-            fma(2.0 * p.a2, t86, fma(2.0 * t2, t85 - t73 + t88, t3 * t66)),
+            t61,
+            t103,
             fma(
-                t1,
-                fma(
-                    2.0 * t0,
-                    fma(
-                        -p.m2 * p.r2x,
-                        p.r2y,
-                        fma(p.a2, fma(-p.m2, p.r2y, t87), t85 - t73) + t88,
-                    ),
-                    fma(
-                        t1,
-                        fma(
-                            p.m2,
-                            t23 - t82,
-                            fma(
-                                p.a2,
-                                fma(
-                                    -2.0,
-                                    t81,
-                                    fma(p.a2, -p.m2 - p.m3 - p.m4 - p.m5 - p.m6, 2.0 * t80),
-                                ),
-                                fma(
-                                    2.0,
-                                    t53,
-                                    p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx
-                                        - p.i5zz - p.i6zz + t34 + t35 + t37 + t48,
-                                ) + t57 + t62 + t64 + t65,
-                            ),
-                        ),
-                        2.0 * t3
-                            * fma(
-                                t1,
-                                fma(
-                                    p.a2,
-                                    t72,
-                                    fma(2.0 * t2, t74, t3 * fma(p.m3, t63 - t26, t0_f)),
-                                ),
-                                t0 * fma(p.a2, t76, fma(2.0 * t3, t74, t2 * t66)),
-                            ),
-                    ),
-                ),
-                p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz,
+                t23,
+                t108,
+                t20 * (fma(-p.d3, t65, fma(p.i4zz * t26, t32, p.i4xx * t25 * t31)) + t96),
             ),
         ),
     );
-    let t2_f = fma(
-        p.a3 * p.a3,
-        t58,
+    let t111 = fma(t23, t105, t60 * t102);
+    let t112 = fma(-t20, t105, t61 * t102);
+    let t113 = p.m3 + t102;
+    let t114 = fma(p.m3, t54, t103);
+    let t115 = t57 + t104;
+    let t116 = -t56 * t57 + t108;
+    let t117 = fma(-t56, t58, p.i3yy + t59)
+        + (fma(-p.d3, t67, fma(p.i4zz * t32, t32, p.i4xx * t31 * t31) + t69) + t99);
+    let t118 = fma(t16, t58 + t105, t116);
+    let t119 = fma(-t16, t115, fma(t53, t114, t117));
+    let t120 = -p.r2z * t51 + t116;
+    let t121 = fma(t53, t112, fma(t16, t111, t110));
+    let t122 = fma(
+        t53,
+        fma(t32, t92, fma(-t26, t94, t71 * t91)),
+        fma(t16, fma(t29, t94, fma(-t32, t93, t70 * t91)), t101),
+    );
+    let t4_f = fma(
+        t61,
+        t112,
         fma(
-            p.m3,
+            t60,
+            t111,
             fma(
-                p.r3y,
-                p.r3y,
-                fma(p.d3, fma(-2.0, p.r3y, p.d3), fma(p.a3, fma(2.0, p.r3x, p.a3), t63)),
+                t23,
+                t109,
+                t20
+                    * fma(
+                        -t61,
+                        t105,
+                        fma(
+                            t62,
+                            t104,
+                            fma(
+                                t23,
+                                t106,
+                                t20
+                                    * (fma(
+                                        -t63,
+                                        t65,
+                                        fma(
+                                            p.i4zz * t26,
+                                            t26,
+                                            fma(p.i4yy * t20, t20, p.i4xx * t25 * t25),
+                                        ),
+                                    ) + t69
+                                        + (fma(
+                                            -t27,
+                                            t72,
+                                            fma(
+                                                p.i5zz * t35,
+                                                t35,
+                                                fma(p.i5yy * t34, t34, p.i5xx * t33 * t33),
+                                            ),
+                                        ) + t75
+                                            + (fma(
+                                                -t77,
+                                                t80,
+                                                fma(
+                                                    p.i6zz * t35,
+                                                    t35,
+                                                    fma(p.i6yy * t43, t43, p.i6xx * t42 * t42),
+                                                ),
+                                            ) + t83))),
+                            ),
+                        ),
+                    ),
             ),
-            fma(t7, fma(2.0, t91, t39), t1_f),
         ),
     );
     [
         [
-            fma(p.m2, fma(p.r2z, p.r2z, t82), fma(p.d3 * p.d3, t58, t2_f)),
-            t97,
-            t99,
+            p.i1yy
+                + (fma(-t50, t51, fma(p.i2yy * t12, t12, p.i2xx * t15 * t15) + t52)
+                    + (fma(-t55, t57, fma(p.i3zz * t23, t23, p.i3xx * t22 * t22) + t59)
+                        + t107)),
+            t120,
+            t118,
+            t109,
             t100,
-            t104,
-            t105,
+            t89,
+        ],
+        [t120, fma(-p.r2z, p.m2 * p.r2z, p.i2zz + t52) + t117, t119, t110, t101, t90],
+        [
+            t118,
+            t119,
+            fma(t53, fma(t53, t113, t114), fma(t16, fma(t16, t113, -t115), t119)),
+            t121,
+            t122,
+            t10,
         ],
         [
-            t97,
-            fma(
-                p.m2,
-                t23 + t82,
-                fma(
-                    p.a2,
-                    fma(2.0, t106, fma(2.0, t89, 2.0 * t81) + t90),
-                    p.i2zz + p.i3yy + p.i4zz + p.i5yy + t31 + t34 + t62 + t65 + t77
-                        + t101,
-                ) + t107,
-            ) + t108,
             t109,
             t110,
-            t111,
-            t29,
+            t121,
+            fma(t62, fma(t20, t104, fma(-t23, t103, t62 * t102)), t4_f),
+            t48,
+            t11,
         ],
         [
-            t99,
-            t109,
-            p.i3yy + p.i4zz + p.i5yy + t31 + t34 + t62 + t65 + t77 + t101 + t107 + t108,
-            t96,
-            t112,
-            t29,
+            t100,
+            t101,
+            t122,
+            t48,
+            fma(
+                p.i6yy,
+                fma(-t9, t9, 1.0),
+                fma(p.m6 * p.r6z, p.r6z, fma(p.i6xx * t9, t9, p.i5yy)),
+            ),
+            0.0,
         ],
-        [t100, t110, t96, p.i4yy + p.i5zz + p.i6zz + t40, t113, t30],
-        [t104, t111, t112, t113, p.i5yy + t31 + t34 + t101, 0.0],
-        [t105, t29, t29, t30, 0.0, p.i6zz],
+        [t89, t90, t10, t11, 0.0, p.i6zz],
     ]
 }
 /// C(q, q̇) of eq. 1, derived from M by the Christoffel symbols of the first kind, C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ (Ṁ − 2C skew-symmetric, Property 2).
@@ -527,857 +477,607 @@ pub fn coriolis_matrix(
     let t7 = q5.sin();
     let t8 = q6.cos();
     let t9 = q6.sin();
-    let t10 = t0 * t2;
-    let t11 = t1 * t3;
-    let t12 = t0 * t3;
-    let t13 = t1 * t2;
-    let t14 = t2 * t4 * t6;
-    let t15 = t3 * t7;
-    let t16 = t14 - t15;
-    let t17 = t2 * t4 * t7;
-    let t18 = t3 * t6;
-    let t19 = -t17 - t18;
-    let t20 = t3 * t4 * t6;
-    let t21 = t2 * t7;
-    let t22 = t20 + t21;
-    let t23 = t3 * t4 * t7;
-    let t24 = t2 * t6;
-    let t25 = t24 - t23;
-    let t26 = t0 * t16;
-    let t27 = t1 * t22;
-    let t28 = t0 * t19;
-    let t29 = t1 * t25;
-    let t30 = t0 * t22;
-    let t31 = fma(t1, t16, t30);
-    let t32 = t1 * t19;
-    let t33 = t0 * t25;
-    let t34 = p.a2 * t3;
-    let t35 = p.a3 + p.r3x;
-    let t36 = p.r3z * p.r3z;
-    let t37 = p.d3 * t5;
-    let t38 = p.a3 * t4;
-    let t39 = p.d4 - t34;
-    let t40 = p.d3 * t4;
-    let t41 = p.a3 * t5;
-    let t42 = t40 + t41;
-    let t43 = p.i6xx * t9 * t9;
-    let t44 = t9 * t9;
-    let t45 = p.a3 * p.m6 * p.r6z * t7;
-    let t46 = p.m6 * p.r6z * p.r6z;
-    let t47 = p.i6yy * t9 * t9;
-    let t48 = 1.0 - t44;
-    let t49 = p.i6xx * t48;
-    let t50 = p.i5xx - p.i5zz - p.i6zz + t46 + t47 + t49;
-    let t51 = t7 * t50;
-    let t52 = fma(2.0, t44, -1.0);
-    let t53 = p.i6xx * t52;
-    let t54 = fma(-2.0, t44, 1.0);
-    let t55 = p.i6yy * t54;
-    let t56 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t53 + t55;
-    let t57 = fma(t7 * t7, t50, p.i4zz - p.i4xx - p.i5xx + p.i5yy) + t53 + t55;
-    let t58 = t5 * t57;
-    let t59 = p.i6yy - p.i6xx;
-    let t60 = fma(2.0 * t4 * t6 * t8 * t9, t59, t58);
-    let t61 = t5 * t60;
-    let t62 = p.i6xx * (t44 - 1.0);
-    let t63 = p.i5zz - p.i5xx + p.i6zz - t46 - t47 + t62;
-    let t64 = t7 * t63;
-    let t65 = p.a3 * p.m6 * p.r6z * t4;
-    let t66 = t64 + t65;
-    let t67 = t7 * t66;
-    let t68 = -p.m3 - p.m4 - p.m5 - p.m6;
-    let t69 = p.a3 * t68;
-    let t70 = p.m3 * p.r3x;
-    let t71 = p.a3 * fma(-2.0, t70, t69);
-    let t72 = p.d4 * (p.m4 + p.m5 + p.m6);
-    let t73 = p.m4 * p.r4y;
-    let t74 = p.m6 * p.r6z * t6;
-    let t75 = p.d4 * fma(2.0, t74, fma(2.0, t73, t72));
-    let t76 = p.r3x * p.r3x;
-    let t77 = p.m3 * (t36 - t76);
-    let t78 = p.m4 * p.r4y * p.r4y;
-    let t79 = fma(
-        2.0,
-        t67,
-        p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t46 + t47 + t49
-            + t61,
-    ) + t71 + t75 + t77 + t78;
-    let t80 = t2 * t79;
-    let t81 = t6 * t63;
-    let t82 = p.d4 * p.m6 * p.r6z;
-    let t83 = t81 - t82;
-    let t84 = t4 * t83;
-    let t85 = p.i6xx - p.i6yy;
-    let t86 = t5 * t8 * t9 * t85;
-    let t87 = t84 + t86;
-    let t88 = p.m3 * p.r3z;
-    let t89 = t72 + t73 + t74 + t88;
-    let t90 = p.m3 * p.r3x * p.r3z;
-    let t91 = fma(p.a3, t89, t7 * t87) + t90;
-    let t92 = t3 * t91;
-    let t93 = p.m6 * p.r6z * t4 * t7;
-    let t94 = t69 - t70 + t93;
-    let t95 = fma(p.a2, t94, fma(2.0, t92, t80));
-    let t96 = fma(
-        p.i6yy,
-        t52,
-        fma(p.i6xx, t54, fma(t7 * t7, t63, p.i4xx - p.i4zz + p.i5xx - p.i5yy)),
+    let t10 = t0;
+    let t11 = -t1;
+    let t12 = p.a2 * t0;
+    let t13 = t1;
+    let t14 = p.a2 * t1;
+    let t15 = t2 * t10;
+    let t16 = t3 * t10;
+    let t17 = fma(t3, t11, t15);
+    let t18 = fma(t2, t11, -t16);
+    let t19 = fma(p.a3 * t3, t11, fma(p.a3 * t2, t10, t12));
+    let t20 = fma(t2, t13, t16);
+    let t21 = fma(-t3, t13, t15);
+    let t22 = fma(p.a3 * t3, t10, fma(p.a3 * t2, t13, t14));
+    let t23 = t4 * t17;
+    let t24 = t5 * t17;
+    let t25 = fma(p.d4, t18, t19);
+    let t26 = t4 * t20;
+    let t27 = t5 * t20;
+    let t28 = fma(p.d4, t21, t22);
+    let t29 = -t5;
+    let t30 = t4;
+    let t31 = fma(t7, t18, t6 * t23);
+    let t32 = -t24;
+    let t33 = fma(-t7, t23, t6 * t18);
+    let t34 = fma(t7, t21, t6 * t26);
+    let t35 = -t27;
+    let t36 = fma(-t7, t26, t6 * t21);
+    let t37 = t6 * t29;
+    let t38 = -t30;
+    let t39 = -t7 * t29;
+    let t40 = fma(t9, t32, t8 * t31);
+    let t41 = fma(-t9, t31, t8 * t32);
+    let t42 = fma(t9, t35, t8 * t34);
+    let t43 = fma(-t9, t34, t8 * t35);
+    let t44 = fma(t9, t38, t8 * t37);
+    let t45 = fma(-t9, t37, t8 * t38);
+    let t46 = p.i6yy * t8 * t9;
+    let t47 = p.i6xx * t8 * t9;
+    let t48 = fma(p.r2y, t11, fma(p.r2x, t10, t12));
+    let t49 = fma(p.r2y, t10, fma(p.r2x, t13, t14));
+    let t50 = fma(p.i2yy * t10, t11, p.i2xx * t10 * t13);
+    let t51 = p.m2 * t48;
+    let t52 = fma(-t49, t51, t50);
+    let t53 = -p.r2z * t51;
+    let t54 = dq2 * t48;
+    let t55 = -dq1 * t48;
+    let t56 = p.m2 * t54;
+    let t57 = p.m2 * t55;
+    let t58 = p.m2 * fma(p.r2z, t55, fma(t49, t54, t48 * fma(-dq2, t49, dq1 * p.r2z)));
+    let t59 = -t12;
+    let t60 = dq2 + dq3;
+    let t61 = dq3 * t14;
+    let t62 = dq3 * t59;
+    let t63 = fma(-t59, t60, t62);
+    let t64 = fma(t14, t60, -t61);
+    let t65 = -dq1 * t14;
+    let t66 = fma(p.r3z, t18, fma(p.r3x, t17, t19));
+    let t67 = fma(p.r3z, t21, fma(p.r3x, t20, t22));
+    let t68 = p.d3 - p.r3y;
+    let t69 = fma(p.i3zz * t18, t21, p.i3xx * t17 * t20);
+    let t70 = p.m3 * t66;
+    let t71 = p.m3 * t67;
+    let t72 = p.m3 * t68;
+    let t73 = fma(-t67, t70, t69);
+    let t74 = -t68 * t70;
+    let t75 = fma(-t60, t67, fma(dq1, t68, t61));
+    let t76 = fma(t60, t66, t62);
+    let t77 = -dq1 * t66;
+    let t78 = p.m3 * t76;
+    let t79 = p.m3 * t77;
+    let t80 = p.m3 * fma(t68, t77, fma(t67, t76, t66 * t75));
+    let t81 = -p.d3 * t21;
+    let t82 = p.d3 * t18;
+    let t83 = fma(-t18, t22, t19 * t21);
+    let t84 = dq4 * t18;
+    let t85 = fma(dq4, t21, dq1);
+    let t86 = fma(dq4, t81, t61);
+    let t87 = fma(dq4, t82, t62);
+    let t88 = dq4 * t83;
+    let t89 = -t21 * t60;
+    let t90 = t18 * t60;
+    let t91 = fma(-t18, t85, t21 * t84);
+    let t92 = fma(-t21, t88, fma(-t60, t82, t83 * t85));
+    let t93 = fma(t18, t88, fma(-t83, t84, t60 * t81));
+    let t94 = fma(-t18, t87, fma(t21, t86, fma(-t81, t85, t82 * t84)));
+    let t95 = fma(p.r4y, t18, t25);
+    let t96 = fma(p.r4y, t21, t28);
+    let t97 = fma(p.i4zz * t24, t24, fma(p.i4yy * t18, t18, p.i4xx * t23 * t23));
+    let t98 = fma(p.i4zz * t24, t27, fma(p.i4yy * t18, t21, p.i4xx * t23 * t26));
+    let t99 = fma(p.i4zz * t24, t30, p.i4xx * t23 * t29);
+    let t100 = fma(p.i4zz * t27, t27, fma(p.i4yy * t21, t21, p.i4xx * t26 * t26));
+    let t101 = fma(p.i4zz * t27, t30, p.i4xx * t26 * t29);
+    let t102 = fma(p.i4zz * t30, t30, p.i4xx * t29 * t29);
+    let t103 = p.m4 * t95;
+    let t104 = p.m4 * t96;
+    let t105 = p.d3 * p.m4;
+    let t106 = p.d3 * p.d3;
+    let t107 = p.m4 * (fma(t96, t96, t95 * t95) + t106);
+    let t108 = fma(-t95, t103, t97) + t107;
+    let t109 = fma(-t96, t103, t98);
+    let t110 = fma(-p.d3, t103, t99);
+    let t111 = fma(-t96, t104, t100 + t107);
+    let t112 = fma(-p.d3, t104, t101);
+    let t113 = fma(-p.d3, t105, t102 + t107);
+    let t114 = fma(-t60, t96, fma(p.d3, t85, t86));
+    let t115 = fma(-p.d3, t84, fma(t60, t95, t87));
+    let t116 = fma(-t85, t95, fma(t84, t96, t88));
+    let t117 = t84 * t101;
+    let t118 = p.m4 * t114;
+    let t119 = p.m4 * t115;
+    let t120 = p.m4 * t116;
+    let t121 = p.m4 * fma(p.d3, t116, fma(t96, t115, t95 * t114));
+    let t122 = fma(-p.d3, t27, t28 * t30);
+    let t123 = fma(-t25, t30, p.d3 * t24);
+    let t124 = fma(-t24, t28, t25 * t27);
+    let t125 = fma(dq5, t24, t84);
+    let t126 = fma(dq5, t27, t85);
+    let t127 = fma(dq5, t30, t60);
+    let t128 = fma(dq5, t122, t86);
+    let t129 = fma(dq5, t123, t87);
+    let t130 = fma(dq5, t124, t88);
+    let t131 = fma(-t27, t127, t30 * t126);
+    let t132 = fma(-t30, t125, t24 * t127);
+    let t133 = fma(-t24, t126, t27 * t125);
+    let t134 = fma(-t27, t130, fma(t30, t129, fma(-t123, t127, t124 * t126)));
+    let t135 = fma(-t30, t128, fma(t24, t130, fma(-t124, t125, t122 * t127)));
+    let t136 = fma(-t24, t129, fma(t27, t128, fma(-t122, t126, t123 * t125)));
+    let t137 = fma(p.i5zz * t33, t33, fma(p.i5yy * t32, t32, p.i5xx * t31 * t31));
+    let t138 = fma(p.i5zz * t33, t36, fma(p.i5yy * t32, t35, p.i5xx * t31 * t34));
+    let t139 = fma(p.i5zz * t33, t39, fma(p.i5yy * t32, t38, p.i5xx * t31 * t37));
+    let t140 = fma(p.i5zz * t36, t36, fma(p.i5yy * t35, t35, p.i5xx * t34 * t34));
+    let t141 = fma(p.i5zz * t36, t39, fma(p.i5yy * t35, t38, p.i5xx * t34 * t37));
+    let t142 = fma(p.i5zz * t39, t39, fma(p.i5yy * t38, t38, p.i5xx * t37 * t37));
+    let t143 = p.m5 * t25;
+    let t144 = p.m5 * t28;
+    let t145 = p.d3 * p.m5;
+    let t146 = p.m5 * fma(t28, t28, fma(t25, t25, t106));
+    let t147 = fma(-t25, t143, t137) + t146;
+    let t148 = fma(-t28, t143, t138);
+    let t149 = fma(-p.d3, t143, t139);
+    let t150 = fma(-t28, t144, t140 + t146);
+    let t151 = fma(-p.d3, t144, t141);
+    let t152 = fma(-p.d3, t145, t142 + t146);
+    let t153 = fma(-t28, t127, fma(p.d3, t126, t128));
+    let t154 = fma(-p.d3, t125, fma(t25, t127, t129));
+    let t155 = fma(-t25, t126, fma(t28, t125, t130));
+    let t156 = t126 * t139;
+    let t157 = t127 * t138;
+    let t158 = t125 * t141;
+    let t159 = p.m5 * t153;
+    let t160 = p.m5 * t154;
+    let t161 = p.m5 * t155;
+    let t162 = p.m5 * fma(p.d3, t155, fma(t28, t154, t25 * t153));
+    let t163 = fma(-p.d3, t36, t28 * t39);
+    let t164 = fma(-t25, t39, p.d3 * t33);
+    let t165 = fma(-t28, t33, t25 * t36);
+    let t166 = fma(dq6, t33, t125);
+    let t167 = fma(dq6, t36, t126);
+    let t168 = fma(dq6, t39, t127);
+    let t169 = fma(dq6, t163, t128);
+    let t170 = fma(dq6, t164, t129);
+    let t171 = fma(dq6, t165, t130);
+    let t172 = fma(-t36, t168, t39 * t167);
+    let t173 = fma(-t39, t166, t33 * t168);
+    let t174 = fma(-t33, t167, t36 * t166);
+    let t175 = fma(-t36, t171, fma(t39, t170, fma(-t164, t168, t165 * t167)));
+    let t176 = fma(-t39, t169, fma(t33, t171, fma(-t165, t166, t163 * t168)));
+    let t177 = fma(-t33, t170, fma(t36, t169, fma(-t163, t167, t164 * t166)));
+    let t178 = fma(p.r6z, t33, t25);
+    let t179 = fma(p.r6z, t36, t28);
+    let t180 = fma(p.r6z, t39, p.d3);
+    let t181 = fma(p.i6zz * t33, t33, fma(p.i6yy * t41, t41, p.i6xx * t40 * t40));
+    let t182 = fma(p.i6zz * t33, t36, fma(p.i6yy * t41, t43, p.i6xx * t40 * t42));
+    let t183 = fma(p.i6zz * t33, t39, fma(p.i6yy * t41, t45, p.i6xx * t40 * t44));
+    let t184 = fma(p.i6zz * t36, t36, fma(p.i6yy * t43, t43, p.i6xx * t42 * t42));
+    let t185 = fma(p.i6zz * t36, t39, fma(p.i6yy * t43, t45, p.i6xx * t42 * t44));
+    let t186 = fma(p.i6zz * t39, t39, fma(p.i6yy * t45, t45, p.i6xx * t44 * t44));
+    let t187 = p.m6 * t178;
+    let t188 = p.m6 * t179;
+    let t189 = p.m6 * t180;
+    let t190 = p.m6 * fma(t180, t180, fma(t179, t179, t178 * t178));
+    let t191 = fma(-t178, t187, t181) + t190;
+    let t192 = fma(-t179, t187, t182);
+    let t193 = fma(-t180, t187, t183);
+    let t194 = fma(-t179, t188, t184 + t190);
+    let t195 = fma(-t180, t188, t185);
+    let t196 = fma(-t180, t189, t186 + t190);
+    let t197 = fma(-t168, t179, fma(t167, t180, t169));
+    let t198 = fma(-t166, t180, fma(t168, t178, t170));
+    let t199 = fma(-t167, t178, fma(t166, t179, t171));
+    let t200 = t167 * t183;
+    let t201 = t168 * t182;
+    let t202 = t166 * t185;
+    let t203 = p.m6 * t197;
+    let t204 = p.m6 * t198;
+    let t205 = p.m6 * t199;
+    let t206 = p.m6 * fma(t180, t199, fma(t179, t198, t178 * t197));
+    let t207 = fma(-2.0 * t178, t203, fma(2.0, t206, fma(-2.0, t201, 2.0 * t200)));
+    let t0_f = fma(-t168, t184, fma(t167, t185, fma(-t166, t183, t168 * t181)));
+    let t208 = fma(-t178, t204, fma(-t179, t203, t0_f));
+    let t1_f = fma(-t168, t185, fma(t167, t186, fma(-t167, t181, t166 * t182)));
+    let t209 = fma(-t178, t205, fma(-t180, t203, t1_f));
+    let t210 = fma(-2.0 * t179, t204, fma(2.0, t206, fma(-2.0, t202, 2.0 * t201)));
+    let t2_f = fma(-t166, t186, fma(t168, t183, fma(-t167, t182, t166 * t184)));
+    let t211 = fma(-t179, t205, fma(-t180, t204, t2_f));
+    let t212 = fma(-2.0 * t180, t205, fma(2.0, t206, fma(-2.0, t200, 2.0 * t202)));
+    let t3_f = fma(t171, t188, fma(t168, t193, fma(t167, t192, t166 * t191)));
+    let t213 = fma(-t170, t189, t3_f);
+    let t4_f = fma(t169, t189, fma(t168, t195, fma(t167, t194, t166 * t192)));
+    let t214 = fma(-t171, t187, t4_f);
+    let t5_f = fma(t170, t187, fma(t168, t196, fma(t167, t195, t166 * t193)));
+    let t215 = fma(-t169, t188, t5_f);
+    let t216 = fma(t167, t189, fma(-t168, t188, p.m6 * t169));
+    let t217 = fma(t168, t187, fma(-t166, t189, p.m6 * t170));
+    let t218 = fma(t166, t188, fma(-t167, t187, p.m6 * t171));
+    let t6_f = fma(t165, t188, fma(t39, t193, fma(t36, t192, t33 * t191)));
+    let t219 = fma(-t164, t189, t6_f);
+    let t7_f = fma(t163, t189, fma(t39, t195, fma(t36, t194, t33 * t192)));
+    let t220 = fma(-t165, t187, t7_f);
+    let t8_f = fma(t164, t187, fma(t39, t196, fma(t36, t195, t33 * t193)));
+    let t221 = fma(-t163, t188, t8_f);
+    let t222 = fma(t36, t189, fma(-t39, t188, p.m6 * t163));
+    let t223 = fma(t39, t187, fma(-t33, t189, p.m6 * t164));
+    let t224 = fma(t33, t188, fma(-t36, t187, p.m6 * t165));
+    let t225 = t33 * t207;
+    let t226 = t36 * t208;
+    let t227 = t39 * t209;
+    let t228 = t33 * t208;
+    let t229 = t36 * t210;
+    let t230 = t39 * t211;
+    let t231 = t33 * t209;
+    let t232 = t36 * t211;
+    let t233 = t39 * t212;
+    let t234 = t165 * t204;
+    let t235 = t164 * t205;
+    let t236 = t163 * t205;
+    let t237 = t165 * t203;
+    let t238 = t164 * t203;
+    let t239 = t163 * t204;
+    let t240 = t39 * t204;
+    let t241 = t36 * t205;
+    let t242 = t33 * t205;
+    let t243 = t39 * t203;
+    let t244 = t36 * t203;
+    let t245 = t33 * t204;
+    let t246 = t36 * t215;
+    let t247 = t39 * t214;
+    let t248 = t39 * t213;
+    let t249 = t33 * t215;
+    let t250 = t33 * t214;
+    let t251 = t36 * t213;
+    let t252 = t164 * t218;
+    let t253 = t165 * t217;
+    let t254 = t165 * t216;
+    let t255 = t163 * t218;
+    let t256 = t163 * t217;
+    let t257 = t164 * t216;
+    let t258 = t36 * t218;
+    let t259 = t39 * t217;
+    let t260 = t39 * t216;
+    let t261 = t33 * t218;
+    let t262 = t33 * t217;
+    let t263 = t36 * t216;
+    let t9_f = fma(t177, t188, fma(t174, t193, fma(t173, t192, t172 * t191)));
+    let t10_f = fma(0.5, t226, fma(0.5, t225, fma(-t176, t189, t9_f)));
+    let t11_f = fma(-0.5, t235, fma(0.5, t234, fma(0.5, t227, t10_f)));
+    let t12_f = fma(0.5, t252, fma(-0.5, t247, fma(0.5, t246, t11_f)));
+    let t264 = fma(-0.5, t253, t12_f);
+    let t13_f = fma(t175, t189, fma(t174, t195, fma(t173, t194, t172 * t192)));
+    let t14_f = fma(0.5, t229, fma(0.5, t228, fma(-t177, t187, t13_f)));
+    let t15_f = fma(-0.5, t237, fma(0.5, t236, fma(0.5, t230, t14_f)));
+    let t16_f = fma(0.5, t254, fma(-0.5, t249, fma(0.5, t248, t15_f)));
+    let t265 = fma(-0.5, t255, t16_f);
+    let t17_f = fma(t176, t187, fma(t174, t196, fma(t173, t195, t172 * t193)));
+    let t18_f = fma(0.5, t232, fma(0.5, t231, fma(-t175, t188, t17_f)));
+    let t19_f = fma(-0.5, t239, fma(0.5, t238, fma(0.5, t233, t18_f)));
+    let t20_f = fma(0.5, t256, fma(-0.5, t251, fma(0.5, t250, t19_f)));
+    let t266 = fma(-0.5, t257, t20_f);
+    let t21_f = fma(-0.5, t240, fma(t173, t189, fma(-t174, t188, p.m6 * t175)));
+    let t267 = fma(-0.5, t259, fma(0.5, t258, fma(0.5, t241, t21_f)));
+    let t22_f = fma(-0.5, t242, fma(t174, t187, fma(-t172, t189, p.m6 * t176)));
+    let t268 = fma(-0.5, t261, fma(0.5, t260, fma(0.5, t243, t22_f)));
+    let t23_f = fma(-0.5, t244, fma(t172, t188, fma(-t173, t187, p.m6 * t177)));
+    let t269 = fma(-0.5, t263, fma(0.5, t262, fma(0.5, t245, t23_f)));
+    let t24_f = fma(0.5, t234, fma(0.5, t227, fma(0.5, t226, 0.5 * t225)));
+    let t25_f = fma(0.5, t247, fma(-0.5, t246, fma(-0.5, t235, t24_f)));
+    let t270 = fma(0.5, t253, fma(-0.5, t252, t25_f));
+    let t26_f = fma(0.5, t236, fma(0.5, t230, fma(0.5, t229, 0.5 * t228)));
+    let t27_f = fma(0.5, t249, fma(-0.5, t248, fma(-0.5, t237, t26_f)));
+    let t271 = fma(0.5, t255, fma(-0.5, t254, t27_f));
+    let t28_f = fma(0.5, t238, fma(0.5, t233, fma(0.5, t232, 0.5 * t231)));
+    let t29_f = fma(0.5, t251, fma(-0.5, t250, fma(-0.5, t239, t28_f)));
+    let t272 = fma(0.5, t257, fma(-0.5, t256, t29_f));
+    let t273 = fma(0.5, t259, fma(-0.5, t258, fma(-0.5, t240, 0.5 * t241)));
+    let t274 = fma(0.5, t261, fma(-0.5, t260, fma(-0.5, t242, 0.5 * t243)));
+    let t275 = fma(0.5, t263, fma(-0.5, t262, fma(-0.5, t244, 0.5 * t245)));
+    let t276 = p.m5 + p.m6;
+    let t277 = t143 + t187;
+    let t278 = t144 + t188;
+    let t279 = t145 + t189;
+    let t280 = t147 + t191;
+    let t281 = t148 + t192;
+    let t282 = t149 + t193;
+    let t283 = t150 + t194;
+    let t284 = t151 + t195;
+    let t285 = t152 + t196;
+    let t286 = t159 + t203;
+    let t287 = t160 + t204;
+    let t288 = t161 + t205;
+    let t30_f = fma(-t127, t140, fma(t126, t141, fma(-t125, t139, t127 * t137)));
+    let t289 = fma(-t25, t160, fma(-t28, t159, t30_f)) + t208;
+    let t31_f = fma(-t127, t141, fma(t126, t142, fma(-t126, t137, t125 * t138)));
+    let t290 = fma(-t25, t161, fma(-p.d3, t159, t31_f)) + t209;
+    let t291 = fma(-2.0 * t28, t160, fma(2.0, t162, fma(-2.0, t158, 2.0 * t157))) + t210;
+    let t32_f = fma(-t125, t142, fma(t127, t139, fma(-t126, t138, t125 * t140)));
+    let t292 = fma(-t28, t161, fma(-p.d3, t160, t32_f)) + t211;
+    let t293 = fma(-2.0 * p.d3, t161, fma(2.0, t162, fma(-2.0, t156, 2.0 * t158)))
+        + t212;
+    let t33_f = fma(t130, t144, fma(t127, t149, fma(t126, t148, t125 * t147)));
+    let t294 = fma(-t129, t145, t33_f) + t213;
+    let t34_f = fma(t128, t145, fma(t127, t151, fma(t126, t150, t125 * t148)));
+    let t295 = fma(-t130, t143, t34_f) + t214;
+    let t35_f = fma(t129, t143, fma(t127, t152, fma(t126, t151, t125 * t149)));
+    let t296 = fma(-t128, t144, t35_f) + t215;
+    let t297 = fma(t126, t145, fma(-t127, t144, p.m5 * t128)) + t216;
+    let t298 = fma(t127, t143, fma(-t125, t145, p.m5 * t129)) + t217;
+    let t299 = fma(t125, t144, fma(-t126, t143, p.m5 * t130)) + t218;
+    let t36_f = fma(t124, t278, fma(t30, t282, fma(t27, t281, t24 * t280)));
+    let t300 = fma(-t123, t279, t36_f);
+    let t301 = fma(t27, t279, fma(-t30, t278, t122 * t276));
+    let t302 = fma(t30, t277, fma(-t24, t279, t123 * t276));
+    let t303 = fma(t24, t278, fma(-t27, t277, t124 * t276));
+    let t304 = t24
+        * (fma(-2.0 * t25, t159, fma(2.0, t162, fma(-2.0, t157, 2.0 * t156))) + t207);
+    let t305 = t27 * t289;
+    let t306 = t30 * t290;
+    let t307 = t24 * t289;
+    let t308 = t27 * t291;
+    let t309 = t30 * t292;
+    let t310 = t24 * t290;
+    let t311 = t27 * t292;
+    let t312 = t30 * t293;
+    let t313 = t124 * t287;
+    let t314 = t123 * t288;
+    let t315 = t122 * t288;
+    let t316 = t124 * t286;
+    let t317 = t123 * t286;
+    let t318 = t122 * t287;
+    let t319 = t30 * t287;
+    let t320 = t27 * t288;
+    let t321 = t24 * t288;
+    let t322 = t30 * t286;
+    let t323 = t27 * t286;
+    let t324 = t24 * t287;
+    let t325 = t27 * t296;
+    let t326 = t30 * t295;
+    let t327 = t30 * t294;
+    let t328 = t24 * t296;
+    let t329 = t24 * t295;
+    let t330 = t27 * t294;
+    let t331 = t123 * t299;
+    let t332 = t124 * t298;
+    let t333 = t124 * t297;
+    let t334 = t122 * t299;
+    let t335 = t122 * t298;
+    let t336 = t123 * t297;
+    let t337 = t27 * t299;
+    let t338 = t30 * t298;
+    let t339 = t30 * t297;
+    let t340 = t24 * t299;
+    let t341 = t24 * t298;
+    let t342 = t27 * t297;
+    let t37_f = fma(t134, t279, fma(t133, t284, fma(t132, t283, t131 * t281)));
+    let t38_f = fma(0.5, t308, fma(0.5, t307, fma(-t136, t277, t37_f)));
+    let t39_f = fma(-0.5, t316, fma(0.5, t315, fma(0.5, t309, t38_f)));
+    let t40_f = fma(0.5, t333, fma(-0.5, t328, fma(0.5, t327, t39_f)));
+    let t343 = fma(-0.5, t334, t40_f);
+    let t41_f = fma(t135, t277, fma(t133, t285, fma(t132, t284, t131 * t282)));
+    let t42_f = fma(0.5, t311, fma(0.5, t310, fma(-t134, t278, t41_f)));
+    let t43_f = fma(-0.5, t318, fma(0.5, t317, fma(0.5, t312, t42_f)));
+    let t44_f = fma(0.5, t335, fma(-0.5, t330, fma(0.5, t329, t43_f)));
+    let t344 = fma(-0.5, t336, t44_f);
+    let t45_f = fma(-0.5, t319, fma(t132, t279, fma(-t133, t278, t134 * t276)));
+    let t345 = fma(-0.5, t338, fma(0.5, t337, fma(0.5, t320, t45_f)));
+    let t46_f = fma(-0.5, t321, fma(t133, t277, fma(-t131, t279, t135 * t276)));
+    let t346 = fma(-0.5, t340, fma(0.5, t339, fma(0.5, t322, t46_f)));
+    let t47_f = fma(0.5, t315, fma(0.5, t309, fma(0.5, t308, 0.5 * t307)));
+    let t48_f = fma(0.5, t328, fma(-0.5, t327, fma(-0.5, t316, t47_f)));
+    let t347 = fma(0.5, t334, fma(-0.5, t333, t48_f));
+    let t49_f = fma(0.5, t317, fma(0.5, t312, fma(0.5, t311, 0.5 * t310)));
+    let t50_f = fma(0.5, t330, fma(-0.5, t329, fma(-0.5, t318, t49_f)));
+    let t348 = fma(0.5, t336, fma(-0.5, t335, t50_f));
+    let t349 = fma(0.5, t338, fma(-0.5, t337, fma(-0.5, t319, 0.5 * t320)));
+    let t350 = fma(0.5, t340, fma(-0.5, t339, fma(-0.5, t321, 0.5 * t322)));
+    let t351 = p.m4 + t276;
+    let t352 = t103 + t277;
+    let t353 = t104 + t278;
+    let t354 = t105 + t279;
+    let t355 = t109 + t281;
+    let t356 = t110 + t282;
+    let t357 = t112 + t284;
+    let t358 = t118 + t286;
+    let t359 = t119 + t287;
+    let t360 = t120 + t288;
+    let t361 = fma(-2.0 * t96, t119, fma(2.0, t121, fma(-2.0, t117, 2.0 * t60 * t98)))
+        + t291;
+    let t51_f = fma(-t84, t102, fma(t60, t99, fma(-t85, t98, t84 * t100)));
+    let t362 = fma(-t96, t120, fma(-p.d3, t119, t51_f)) + t292;
+    let t52_f = fma(t88, t104, fma(t60, t110, fma(t85, t109, t84 * t108)));
+    let t363 = fma(-t87, t105, t52_f) + t294;
+    let t364 = fma(t85, t105, fma(-t60, t104, p.m4 * t86)) + t297;
+    let t365 = fma(t60, t103, fma(-t84, t105, p.m4 * t87)) + t298;
+    let t366 = fma(t84, t104, fma(-t85, t103, p.m4 * t88)) + t299;
+    let t53_f = fma(-t60, t100, fma(t85, t101, fma(-t84, t99, t60 * t97)));
+    let t367 = t18 * (fma(-t95, t119, fma(-t96, t118, t53_f)) + t289);
+    let t368 = t21 * t361;
+    let t54_f = fma(-t60, t101, fma(t85, t102, fma(-t85, t97, t84 * t98)));
+    let t369 = t18 * (fma(-t95, t120, fma(-p.d3, t118, t54_f)) + t290);
+    let t370 = t21 * t362;
+    let t371 = t81 * t360;
+    let t372 = t83 * t358;
+    let t373 = t82 * t358;
+    let t374 = t81 * t359;
+    let t375 = t21 * t360;
+    let t376 = t18 * t360;
+    let t55_f = fma(t87, t103, fma(t60, t113, fma(t85, t112, t84 * t110)));
+    let t377 = t18 * (fma(-t86, t104, t55_f) + t296);
+    let t56_f = fma(t86, t105, fma(t60, t112, fma(t85, t111, t84 * t109)));
+    let t378 = t18 * (fma(-t88, t103, t56_f) + t295);
+    let t379 = t21 * t363;
+    let t380 = t83 * t364;
+    let t381 = t81 * t366;
+    let t382 = t81 * t365;
+    let t383 = t82 * t364;
+    let t384 = t21 * t366;
+    let t385 = t18 * t366;
+    let t57_f = fma(t93, t352, fma(t91, t113 + t285, fma(t90, t357, t89 * t356)));
+    let t58_f = fma(0.5, t370, fma(0.5, t369, fma(-t92, t353, t57_f)));
+    let t59_f = fma(0.5, t378, fma(-0.5, t374, fma(0.5, t373, t58_f)));
+    let t386 = fma(-0.5, t383, fma(0.5, t382, fma(-0.5, t379, t59_f)));
+    let t60_f = fma(-0.5, t374, fma(0.5, t373, fma(0.5, t370, 0.5 * t369)));
+    let t61_f = fma(-0.5, t382, fma(0.5, t379, fma(-0.5, t378, t60_f)));
+    let t387 = fma(0.5, t383, t61_f);
+    let t388 = p.m3 + t351;
+    let t389 = t70 + t352;
+    let t390 = t71 + t353;
+    let t391 = t72 + t354;
+    let t392 = t73 + t355;
+    let t393 = t74 + t356;
+    let t394 = fma(p.m3, t75, t358);
+    let t395 = t78 + t359;
+    let t396 = fma(-t67, t79, fma(-t68, t78, -dq1 * t69)) + t362;
+    let t397 = fma(-2.0 * t68, t79, 2.0 * t80)
+        + (fma(-2.0 * p.d3, t120, fma(2.0, t121, fma(-2.0 * t85, t99, 2.0 * t117)))
+            + t293);
+    let t398 = fma(-t62, t72, fma(t60, t74, dq1 * t73)) + t363;
+    let t399 = fma(dq1, t72, fma(-t60, t71, p.m3 * t61)) + t364;
+    let t400 = fma(t60, t70, p.m3 * t62) + t365;
+    let t401 = t14 * (t79 + t360);
+    let t402 = t59 * t394;
+    let t403 = t14 * t395;
+    let t404 = t14 * (-dq1 * t70 + t366);
+    let t405 = t14 * t400;
+    let t406 = t59 * t399;
+    let t62_f = fma(-0.5, t405, fma(-0.5, t403, fma(0.5, t402, 0.5 * t397)));
+    let t407 = fma(0.5, t406, t62_f);
+    let t408 = fma(-t49, t57, fma(-p.r2z, t56, -dq1 * t50)) + t396;
+    let t409 = fma(dq2, t53, dq1 * t52) + t398;
+    let t410 = dq1 * fma(-t59, t391, t393);
+    let t411 = dq1
+        * fma(-t82, t354, fma(t83, t353, fma(t21, t355, t18 * (t108 + t280))));
+    let t412 = dq1 * t300;
+    let t413 = dq1 * t219;
+    let t63_f = fma(t63, t391, fma(dq1, t392, fma(0.5, t398, 0.5 * t396)));
+    let t64_f = fma(t92, t354, fma(t91, t357, fma(t90, t111 + t283, t89 * t355)));
+    let t65_f = fma(0.5, t368, fma(0.5, t367, fma(-t94, t352, t64_f)));
+    let t66_f = fma(-0.5, t377, fma(-0.5, t372, fma(0.5, t371, t65_f)));
+    let t67_f = fma(-t63, t390, fma(t64, t389, fma(dq1, t393, 0.5 * t397)));
+    let t68_f = fma(0.5, t405, fma(-0.5, t403, fma(0.5, t402, t67_f)));
+    let t69_f = fma(
+        t14,
+        fma(-0.5, t395, 0.5 * t400),
+        fma(t64, fma(t59, t388, t389), fma(t63, fma(t14, t388, -t390), t407 + t410)),
     );
-    let t97 = t4 * t6 * t8 * t9 * t85;
-    let t98 = fma(2.0, t97, t5 * t96);
-    let t99 = t51 - t65;
-    let t100 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
-    let t101 = p.d4 * (-p.m4 - p.m5 - p.m6);
-    let t0_f = fma(
-        p.a3,
-        fma(2.0, t70, t100),
+    let t70_f = fma(0.5, t375, fma(t90, t354, fma(-t91, t353, t92 * t351)));
+    let t71_f = fma(-0.5, t376, fma(t91, t352, fma(-t89, t354, t93 * t351)));
+    let t72_f = fma(-0.5, t372, fma(0.5, t371, fma(0.5, t368, 0.5 * t367)));
+    let t73_f = fma(
+        t65,
+        fma(t18, t353, fma(-t21, t352, t83 * t351)),
         fma(
-            2.0 * t7,
-            t99,
-            fma(
-                t5,
-                t98,
-                p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t46 - t47
-                    + t62 - t78,
-            ),
+            t64,
+            fma(-t18, t354, t82 * t351),
+            fma(t63, fma(t21, t354, t81 * t351), t387 + t411),
         ),
     );
-    let t102 = fma(
-        p.m3,
-        t76 - t36,
-        fma(p.d4, fma(-2.0, t74, fma(-2.0, t73, t101)), t0_f),
+    let t74_f = fma(t136, t278, fma(t133, t282, fma(t132, t281, t131 * t280)));
+    let t75_f = fma(0.5, t305, fma(0.5, t304, fma(-t135, t279, t74_f)));
+    let t76_f = fma(-0.5, t314, fma(0.5, t313, fma(0.5, t306, t75_f)));
+    let t77_f = fma(0.5, t331, fma(-0.5, t326, fma(0.5, t325, t76_f)));
+    let t78_f = fma(-0.5, t323, fma(t131, t278, fma(-t132, t277, t136 * t276)));
+    let t79_f = fma(
+        t82,
+        t346,
+        fma(t81, t345, fma(t21, t343, t18 * fma(-0.5, t332, t77_f))),
     );
-    let t103 = t2 * t91;
-    let t104 = fma(p.a2, t89, fma(2.0, t103, t3 * t102));
-    let t105 = fma(t1, t104, t0 * t95);
-    let t106 = t2 * t94;
-    let t107 = fma(
-        p.m2,
-        fma(-p.r2x, p.r2x, p.r2y * p.r2y),
-        fma(
-            p.a2,
-            fma(
-                -2.0 * p.m2,
-                p.r2x,
-                fma(p.a2, -p.m2 - p.m3 - p.m4 - p.m5 - p.m6, 2.0 * t106),
-            ),
-            fma(
-                2.0,
-                t67,
-                p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
-                    - p.i6zz + t46 + t47 + t49 + t61,
-            ) + t71 + t75 + t77 + t78,
-        ),
+    let t80_f = fma(t82, t268, fma(t81, t267, fma(t21, t265, t18 * t264)));
+    let t81_f = fma(t65, t303, fma(t64, t302, fma(t63, t301, t348 + t412)));
+    let t82_f = fma(t122, t279, fma(t30, t284, fma(t27, t283, t24 * t281)));
+    let t83_f = fma(t123, t277, fma(t30, t285, fma(t27, t284, t24 * t282)));
+    let t84_f = fma(0.5, t313, fma(0.5, t306, fma(0.5, t305, 0.5 * t304)));
+    let t85_f = fma(0.5, t326, fma(-0.5, t325, fma(-0.5, t314, t84_f)));
+    let t86_f = fma(
+        t92,
+        t301,
+        fma(t91, fma(-t122, t278, t83_f), fma(t90, fma(-t124, t277, t82_f), t89 * t300)),
     );
-    let t108 = fma(t6, t50, t82);
-    let t109 = t4 * t108;
-    let t110 = t5 * t8 * t9 * t59;
-    let t111 = t109 + t110;
-    let t112 = t7 * t111;
-    let t113 = t101 - t73 - t74 - t88;
-    let t114 = t2 * t113;
-    let t115 = p.a3 * t113;
-    let t116 = fma(
-        -p.m2 * p.r2x,
-        p.r2y,
-        fma(p.a2, fma(-p.m2, p.r2y, t114), t112 - t90) + t115,
+    let t87_f = fma(
+        t18,
+        fma(0.5, t332, fma(-0.5, t331, t85_f)),
+        fma(t94, t303, fma(t93, t302, t86_f)),
     );
-    let t117 = t3 * t79;
-    let t118 = t112 - t90 + t115;
-    let t119 = t70 - t93 + t100;
-    let t120 = p.m6 * p.r6z * (t37 - t38);
-    let t121 = t4 * t57;
-    let t122 = t5 * t6 * t8 * t9 * t85;
-    let t123 = fma(2.0, t122, t121 - t45);
-    let t124 = fma(p.m3 * p.r3y, t35, fma(p.d3, t94, fma(t5, t123, t6 * t8 * t9 * t59)));
-    let t125 = t2 * t124;
-    let t126 = t5 * t108;
-    let t127 = t4 * t8 * t9 * t85;
-    let t128 = t126 + t127;
-    let t129 = p.m3 * p.r3y * p.r3z;
-    let t130 = fma(p.d3, t89, t7 * t128) - t129;
-    let t131 = t3 * t124;
-    let t132 = t5 * t83;
-    let t133 = t4 * t8 * t9 * t59;
-    let t134 = t132 + t133;
-    let t135 = fma(p.d3, t113, fma(t7, t134, t129));
-    let t136 = fma(-p.a3 * p.m6, p.r6z, t4 * t7 * t50);
-    let t137 = t3 * t136;
-    let t138 = fma(t2, t83, t137);
-    let t139 = t2 * t136;
-    let t140 = fma(t3, t108, t139);
-    let t141 = fma(t1, t140, t0 * t138);
-    let t142 = fma(t1 * t2, t56, t0 * t3 * t56);
-    let t143 = fma(p.i6yy, -t12 - t13, p.i6xx * (t12 + t13));
-    let t144 = t3 * t94;
-    let t145 = t23 - t24;
-    let t146 = fma(t1, t145, t28);
-    let t147 = t17 + t18;
-    let t148 = fma(t0, t147, t29);
-    let t149 = fma(p.i6yy, t148, p.i6xx * t146);
-    let t150 = t3 * t35;
-    let t151 = p.r3z * t2;
-    let t152 = t3 * t111;
-    let t153 = t51 + t120;
-    let t154 = fma(-p.a2 * p.m6 * p.r6z, t4, fma(t2, t153, t152));
-    let t155 = t2 * t111;
-    let t156 = fma(p.m6 * p.r6z, t38 - t37, t64);
-    let t157 = fma(t3, t156, t155);
-    let t158 = p.i4yy + p.i5zz + p.i6zz;
-    let t159 = -p.i4yy - p.i5zz - p.i6zz;
-    let t160 = p.i6yy * t48;
-    let t161 = fma(p.m6 * p.r6z, fma(p.d4, t6, p.r6z), p.i5yy + t43) + t160;
-    let t162 = t3 * t161;
-    let t163 = fma(-p.a3, t2, -p.a2);
-    let t164 = fma(p.m6 * p.r6z * t6, t163, t162);
-    let t165 = fma(p.a3 * p.m6 * p.r6z * t3, t6, t2 * t161);
-    let t166 = -t20 - t21;
-    let t167 = t15 - t14;
-    let t168 = t1 * t167;
-    let t169 = fma(t0, t166, t168);
-    let t170 = fma(p.i6yy, t31, p.i6xx * t169);
-    let t171 = t0 * t167;
-    let t172 = fma(p.m6 * p.r6z, t34 - p.d4, t81);
-    let t173 = t0 * fma(2.0 * t0, t116, fma(t1, t107, 2.0 * t3 * t105));
-    let t174 = t1
-        * fma(-2.0 * t1, t116, fma(t0, t107, 2.0 * t3 * fma(-t1, t95, t0 * t104)));
-    let t175 = t1
-        * fma(
-            -2.0 * p.a2 * t0 * t3,
-            t113,
-            fma(
-                -2.0 * p.a2 * t1 * t3,
-                t94,
-                fma(
-                    2.0 * t3,
-                    fma(t1, fma(-2.0, t92, t2 * t102), t0 * fma(2.0, t103, -t117)),
-                    2.0 * t2 * t105,
-                ),
-            ),
-        );
-    let t176 = t2 * fma(2.0 * p.a2, t113, fma(2.0 * t2, t118, t117));
-    let t177 = t3 * fma(-2.0 * t3, t118, t80);
-    let t178 = t3 * t119;
-    let t179 = p.a2 * t3 * t119;
-    let t180 = t4 * t60;
-    let t181 = t5 * fma(-2.0 * t5 * t6 * t8 * t9, t59, t121);
-    let t182 = p.a3 * p.m6 * p.r6z * t5 * t7;
-    let t183 = fma(-2.0, t182, t180 + t181);
-    let t184 = t127 - t132;
-    let t185 = t4 * t98;
-    let t186 = t5 * fma(-2.0, t122, t4 * t96);
-    let t187 = p.a2 * p.m6 * p.r6z * t2 * t5 * t7;
-    let t188 = t133 - t126;
-    let t189 = t1
-        * fma(
-            2.0 * t0 * t7,
-            t188,
-            fma(
-                t1,
-                fma(-2.0, t187, fma(-2.0, t182, t180 + t181)),
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(2.0 * t2 * t7, t184, t3 * (fma(2.0, t182, t185) + t186)),
-                        t0
-                            * fma(
-                                -p.a2 * p.m6 * p.r6z * t5,
-                                t7,
-                                fma(2.0 * t3 * t7, t184, t2 * t183),
-                            ),
-                    ),
-            ),
-        );
-    let t190 = t3 * fma(2.0 * t2 * t7, t188, t3 * t183);
-    let t191 = p.m6 * p.r6z * t7 * t42;
-    let t192 = t6 * t7 * t50;
-    let t193 = t5 * fma(-2.0 * t4 * t7 * t8 * t9, t59, 2.0 * t5 * t6 * t7 * t50);
-    let t194 = t6 * t66;
-    let t195 = t6 * t7 * t63;
-    let t196 = p.d4 * p.m6 * p.r6z * t7;
-    let t197 = fma(-2.0, t196, fma(2.0, t195, fma(2.0, t194, t193)));
-    let t198 = fma(-t4 * t7 * t7, t63, fma(t6, t87, -t45));
-    let t199 = t5 * fma(-2.0 * t4 * t7 * t8 * t9, t85, 2.0 * t5 * t6 * t7 * t63);
-    let t200 = p.a2 * p.m6 * p.r6z * t7;
-    let t201 = p.m6 * p.r6z * t2 * t4 * t6;
-    let t202 = p.a2 * p.m6 * p.r6z * t2 * t4 * t6;
-    let t203 = t6 * t111;
-    let t204 = t4 * t7 * t7 * t50;
-    let t1_f = fma(-2.0, t196, fma(2.0, t195, fma(2.0, t194, t193)));
-    let t205 = t1
-        * fma(
-            2.0 * t0,
-            fma(p.a2 * p.m6 * p.r6z * t2, t7, t45 + t203 - t204),
-            fma(
-                t1,
-                fma(2.0, t202, t1_f),
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(
-                            2.0 * t2,
-                            t198,
-                            t3 * fma(2.0 * t6, t99, fma(2.0, t196, 2.0 * t192) + t199),
-                        ) - t200,
-                        t0
-                            * fma(
-                                p.a2 * p.m6 * p.r6z * t4,
-                                t6,
-                                fma(2.0 * t3, t198, t2 * t197),
-                            ),
-                    ),
-            ),
-        );
-    let t206 = t3 * fma(2.0 * t2, t45 + t203 - t204, fma(t3, t197, 2.0 * t200));
-    let t207 = t6 * fma(2.0, t120, t51);
-    let t208 = p.i6yy * t8 * t9;
-    let t209 = p.i6xx * t8 * t9;
-    let t210 = fma(-2.0, t209, 2.0 * t208);
-    let t211 = t7 * t7 * t210;
-    let t212 = fma(-4.0, t208, 4.0 * t209) + t211;
-    let t213 = fma(-2.0, t208, 2.0 * t209);
-    let t214 = t7 * t7 * t213;
-    let t215 = fma(
-        2.0,
-        t214,
-        fma(
-            t5,
-            fma(
-                2.0 * t4 * t6 * t8 * t8,
-                t59,
-                fma(-2.0 * t4 * t6 * t9 * t9, t59, t5 * t212),
-            ),
-            fma(-2.0, t209, 2.0 * t208),
-        ),
-    );
-    let t216 = fma(t5 * t8 * t8, t85, fma(-t5 * t9 * t9, t85, t4 * t6 * t213));
-    let t217 = t5
-        * fma(
-            2.0 * t4 * t6 * t8 * t8,
-            t85,
-            fma(-2.0 * t4 * t6 * t9 * t9, t85, t5 * (fma(-4.0, t209, 4.0 * t208) + t214)),
-        );
-    let t218 = fma(t5 * t8 * t8, t59, fma(-t5 * t9 * t9, t59, t4 * t6 * t210));
-    let t219 = t1
-        * fma(
-            2.0 * t0 * t7,
-            t218,
-            fma(
-                t1,
-                t215,
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(
-                            2.0 * t2 * t7,
-                            t216,
-                            t3 * (fma(2.0, t211, fma(-2.0, t208, 2.0 * t209)) + t217),
-                        ),
-                        t0 * fma(2.0 * t3 * t7, t216, t2 * t215),
-                    ),
-            ),
-        );
-    let t220 = t3 * fma(2.0 * t2 * t7, t218, t3 * t215);
-    let t221 = t1 * fma(t2, t130, -t131);
-    let t222 = t0 * fma(-t3, t135, t125);
-    let t223 = fma(
-        -p.d3 * p.m6 * p.r6z * t5,
-        t7,
-        fma(t5, fma(2.0, t97, -t58), t4 * t123),
-    );
-    let t224 = t1
-        * fma(-p.a2 * p.m6 * p.r6z * t4, t7, fma(t3 * t7, t109 - t86, t2 * t223));
-    let t225 = t84 - t110;
-    let t226 = t0 * fma(t2 * t7, t225, t3 * t223);
-    let t227 = p.a3 * p.m6 * p.r6z * t6;
-    let t228 = t5 * t7 * t8 * t9 * t85;
-    let t229 = fma(
-        p.d3 * p.m6 * p.r6z * t4,
-        t6,
-        fma(
-            -t7 * t8 * t9,
-            t59,
-            t5 * fma(-2.0, t228, fma(2.0 * t4 * t6 * t7, t50, -t227)),
-        ),
-    );
-    let t230 = p.d3 * p.m6 * p.r6z * t7;
-    let t231 = t1
-        * fma(
-            -p.a2 * p.m6 * p.r6z * t5,
-            t6,
-            fma(t3, fma(-t5 * t7 * t7, t50, t6 * t128) - t230, t2 * t229),
-        );
-    let t232 = t6 * t134;
-    let t233 = t5 * t7 * t7 * t63;
-    let t234 = t0 * fma(t2, t230 + t232 - t233, t3 * t229);
-    let t235 = t5 * t6 * t9 * t9 * t85;
-    let t236 = t5 * t6 * t8 * t8 * t85;
-    let t237 = fma(
-        t5,
-        fma(2.0, t236, fma(-2.0, t235, t4 * t212)),
-        fma(-t6 * t9 * t9, t59, t6 * t8 * t8 * t59),
-    );
-    let t238 = t1
-        * fma(
-            t3 * t7,
-            fma(t4 * t8 * t8, t85, fma(-t4 * t9 * t9, t85, t5 * t6 * t210)),
-            t2 * t237,
-        );
-    let t239 = fma(t4 * t8 * t8, t59, fma(-t4 * t9 * t9, t59, t5 * t6 * t213));
-    let t240 = t7 * t239;
-    let t241 = t0 * fma(t2 * t7, t239, t3 * t237);
-    let t242 = t4 * fma(-t1 * t3, t56, t0 * t2 * t56);
-    let t243 = t5 * t6 * t8 * t9 * fma(p.i6yy, t11 - t10, p.i6xx * (t10 - t11));
-    let t244 = t5 * fma(2.0, t243, fma(t7, fma(-t1, t138, t0 * t140), t242));
-    let t245 = p.d3 * fma(-t1, t114 + t144, t0 * fma(t3, t89, t106));
-    let t246 = t0 * t145;
-    let t247 = t1 * t147;
-    let t248 = t8 * t9 * fma(p.i6yy, t33 - t247, p.i6xx * (t246 - t32));
-    let t249 = t0 * fma(-p.r3z, t3, t2 * t35);
-    let t250 = p.m3 * p.r3y * fma(-t1, t150 + t151, t249);
-    let t251 = t8 * t9 * fma(p.i6yy, t32 + t33, p.i6xx * (t246 + t247));
-    let t252 = t4 * fma(2.0 * t5 * t6 * t8 * t9, t143, fma(t4, t142, t7 * t141));
-    let t253 = t5
-        * fma(
-            2.0 * t4 * t6 * t8 * t9,
-            t143,
-            fma(-t5, t142, t7 * fma(-t1 * t2 * t5 * t7, t50, -t0 * t3 * t5 * t7 * t50)),
-        );
-    let t254 = p.d3
-        * fma(-p.m6 * p.r6z * t1 * t2 * t5, t7, -p.m6 * p.r6z * t0 * t3 * t5 * t7);
-    let t255 = t0 * t2 * t5 * t7;
-    let t256 = t1 * t3 * t5 * t7;
-    let t257 = t8 * t9 * fma(p.i6yy, t256 - t255, p.i6xx * (t255 - t256));
-    let t258 = t5
-        * fma(
-            -2.0 * t5 * t7 * t8 * t9,
-            t143,
-            fma(
-                t7,
-                fma(
-                    t1,
-                    fma(-t3 * t7, t50, t2 * t4 * t6 * t50),
-                    t0 * fma(-t2 * t7, t63, t3 * t4 * t6 * t50),
-                ),
-                t6 * t141,
-            ),
-        );
-    let t259 = p.m6 * p.r6z * t3 * t7;
-    let t260 = p.d3
-        * fma(
-            t1,
-            t201 - t259,
-            t0 * fma(p.m6 * p.r6z * t3 * t4, t6, p.m6 * p.r6z * t2 * t7),
-        );
-    let t261 = t1 * t166;
-    let t262 = fma(-4.0, t208, 4.0 * t209);
-    let t263 = t5
-        * fma(
-            2.0 * t5 * t6 * t8 * t8,
-            t143,
-            fma(
-                -2.0 * t5 * t6 * t9 * t9,
-                t143,
-                fma(
-                    t4,
-                    fma(t1 * t2, t262, t0 * t3 * t262),
-                    t7
-                        * fma(
-                            t1,
-                            fma(t3 * t6, t210, t2 * t4 * t7 * t210),
-                            t0 * fma(t3 * t4 * t7, t210, t2 * t6 * t213),
-                        ),
-                ),
-            ),
-        );
-    let t264 = t9 * t9 * t149;
-    let t265 = t8 * t8 * t149;
-    let t266 = t7 * fma(-t1, t154, t0 * t157);
-    let t267 = t1 * t2 * t158;
-    let t268 = t0 * t3 * t159;
-    let t269 = t7 * fma(t1, fma(t2, t156, -t152), t0 * fma(-t3, t153, t155));
-    let t270 = t0 * t3 * t158;
-    let t271 = t1 * t2 * t159;
-    let t272 = t6 * fma(t1, t157, t0 * t154);
-    let t273 = t7
-        * fma(
-            t1,
-            fma(-t2 * t4 * t7, t50, t3 * t6 * t63),
-            t0 * fma(-t3 * t4 * t7, t50, t2 * t6 * t50),
-        );
-    let t274 = t7
-        * fma(t1, fma(t3 * t7, t213, t2 * t218), t0 * fma(t2 * t7, t210, t3 * t218));
-    let t275 = t0 * t165;
-    let t276 = t5 * fma(-t1, t164, t275);
-    let t277 = t8 * t9 * fma(p.i6yy, t26 - t27, p.i6xx * (t171 - t261));
-    let t278 = p.d3 * p.m6 * p.r6z * (t30 - t168);
-    let t279 = t5 * fma(t1, fma(p.a3 * p.m6 * p.r6z * t2, t6, -t162), t275);
-    let t280 = p.d3 * p.m6 * p.r6z * t31;
-    let t281 = t4 * fma(t1, t165, t0 * t164);
-    let t282 = t0 * t3 * t5 * t6;
-    let t283 = t1 * t2 * t5 * t6;
-    let t284 = t8 * t9 * fma(p.i6yy, -t282 - t283, p.i6xx * (t282 + t283));
-    let t285 = p.d3 * p.m6 * p.r6z * fma(-t1 * t3 * t5, t6, t0 * t2 * t5 * t6);
-    let t286 = t5 * fma(t1 * t2, t213, t0 * t3 * t213);
-    let t287 = t9 * t9 * t170;
-    let t288 = t8 * t8 * t170;
-    let t289 = p.i6zz * (t28 - t29);
-    let t290 = p.i6zz * t146;
-    let t291 = p.i6zz * fma(t0 * t3 * t5, t7, t1 * t2 * t5 * t7);
-    let t292 = p.i6zz * t169;
-    let t293 = fma(-2.0, t178, 2.0 * t114);
-    let t294 = p.a2 * fma(-2.0, t201, 2.0 * t259);
-    let t295 = p.a3 * p.m6 * p.r6z * t4 * t6;
-    let t296 = p.a2 * (t259 - t201);
-    let t297 = t6 * fma(t5, t172, t133);
-    let t298 = p.a2 * p.m6 * p.r6z * t3 * t7;
-    let t299 = t5 * fma(p.m6 * p.r6z, fma(t6, t39, p.r6z), p.i5yy + t43 + t160);
-    let t300 = t4 * t213;
-    let t301 = p.i6zz * t4 * t7;
-    let t302 = p.i6zz * t5 * t6;
-    let t303 = t5 * t161;
-    let t304 = t7 * t9 * t9 * t59;
-    let t305 = t7 * t8 * t8 * t59;
-    let t306 = p.i6zz * t7;
-    let t307 = fma(0.5, t174, 0.5 * t173);
-    let t308 = fma(0.5, t177, fma(0.5, t176, 0.5 * t175)) - t179;
-    let t309 = fma(0.5, t190, fma(0.5, t189, t187)) + t191;
-    let t2_f = fma(0.5, t206, fma(0.5, t205, fma(0.5, t192, -t202)));
-    let t310 = fma(0.5, t207, t2_f);
-    let t311 = fma(0.5, t220, fma(0.5, t219, 0.5 * t211));
-    let t3_f = fma(0.5, t245, fma(0.5, t244, fma(0.5, t222, 0.5 * t221)));
-    let t312 = fma(0.5, t250, fma(0.5, t248, t3_f));
-    let t4_f = fma(-0.5, t267, fma(0.5, t266, fma(0.5, t226, 0.5 * t224)));
-    let t313 = fma(0.5, t268, t4_f);
-    let t5_f = fma(0.5, t277, fma(0.5, t276, fma(0.5, t234, 0.5 * t231)));
-    let t314 = fma(0.5, t278, t5_f);
-    let t315 = fma(0.5, t289, fma(0.5, t241, 0.5 * t238));
-    let t6_f = fma(0.5, t257, fma(0.5, t254, fma(0.5, t253, 0.5 * t252)));
-    let t316 = fma(0.5, t271, fma(-0.5, t270, fma(0.5, t269, t6_f)));
-    let t7_f = fma(
-        0.5,
-        t279,
-        fma(
-            t8 * t9,
-            fma(p.i6yy, t26 + t261, p.i6xx * (t27 + t171)),
-            fma(0.5, t260, 0.5 * t258),
-        ),
-    );
-    let t317 = fma(0.5, t280, t7_f);
-    let t318 = fma(0.5, t290, fma(0.5, t265, fma(-0.5, t264, 0.5 * t263)));
-    let t8_f = fma(0.5, t284, fma(0.5, t281, fma(0.5, t273, 0.5 * t272)));
-    let t319 = fma(0.5, t285, t8_f);
-    let t320 = fma(0.5, t291, 0.5 * t274);
-    let t321 = fma(0.5, t292, fma(0.5, t288, fma(-0.5, t287, 0.5 * t286)));
-    let t9_f = fma(-0.5, t245, fma(-0.5, t244, fma(0.5, t222, 0.5 * t221)));
-    let t322 = fma(-0.5, t250, fma(-0.5, t248, t9_f));
-    let t10_f = fma(0.5, t267, fma(-0.5, t266, fma(0.5, t226, 0.5 * t224)));
-    let t323 = fma(-0.5, t268, t10_f);
-    let t11_f = fma(-0.5, t277, fma(-0.5, t276, fma(0.5, t234, 0.5 * t231)));
-    let t324 = fma(-0.5, t278, t11_f);
-    let t325 = fma(-0.5, t289, fma(0.5, t241, 0.5 * t238));
-    let t326 = fma(0.5, t186, fma(0.5, t185, t182)) + t187;
-    let t327 = dq4 * t326;
-    let t328 = fma(0.5, t294, fma(0.5, t199, -t196)) - t295;
-    let t329 = fma(0.5, t217, t209 - t208);
-    let t330 = dq6 * t329;
-    let t331 = dq2 * p.a2 * t293;
-    let t12_f = fma(0.5, t296, fma(-0.5, t202, fma(0.5, t199, -t196)) - t295);
-    let t332 = fma(0.5, t298, t12_f);
-    let t333 = fma(-0.5, t299, fma(0.5, t297, fma(-0.5, t233, 0.5 * t97)));
-    let t334 = fma(0.5, t301, 0.5 * t240);
-    let t335 = dq6 * t334;
-    let t336 = fma(0.5, t302, fma(0.5, t300, fma(-0.5, t235, 0.5 * t236)));
-    let t337 = dq6 * t336;
-    let t338 = dq2 * t329;
-    let t339 = dq3 * t329;
-    let t340 = dq4 * t334;
-    let t341 = dq5 * t336;
-    let t13_f = fma(0.5, t245, fma(-0.5, t222, fma(-0.5, t221, 0.5 * t244)));
-    let t342 = fma(0.5, t250, fma(0.5, t248, t13_f));
-    let t14_f = fma(0.5, t257, fma(0.5, t254, fma(0.5, t253, 0.5 * t252)));
-    let t343 = fma(-0.5, t271, fma(0.5, t270, fma(-0.5, t269, t14_f)));
-    let t344 = fma(-0.5, t280, fma(-0.5, t279, fma(0.5, t260, 0.5 * t258)));
-    let t345 = fma(-0.5, t290, fma(0.5, t265, fma(-0.5, t264, 0.5 * t263)));
-    let t346 = fma(0.5, t186, fma(0.5, t185, t182));
-    let t347 = dq4 * t346;
-    let t15_f = fma(0.5, t296, fma(0.5, t202, fma(0.5, t199, -t196)) - t295);
-    let t348 = fma(-0.5, t298, t15_f);
-    let t349 = fma(0.5, t199, -t196) - t295;
-    let t350 = fma(-0.5, t303, fma(-0.5, t233, fma(0.5, t232, 0.5 * t97)));
-    let t16_f = fma(-0.5, t267, fma(-0.5, t226, fma(-0.5, t224, 0.5 * t266)));
-    let t351 = fma(0.5, t268, t16_f);
-    let t17_f = fma(-0.5, t254, fma(-0.5, t253, fma(-0.5, t252, 0.5 * t269)));
-    let t352 = fma(0.5, t271, fma(-0.5, t270, fma(-0.5, t257, t17_f)));
-    let t18_f = fma(-0.5, t284, fma(-0.5, t281, fma(0.5, t273, 0.5 * t272)));
-    let t353 = fma(-0.5, t285, t18_f);
-    let t354 = fma(-0.5, t291, 0.5 * t274);
-    let t355 = fma(-0.5, t186, fma(-0.5, t185, -t182));
-    let t356 = dq3 * t355;
-    let t357 = fma(0.5, t299, fma(-0.5, t233, fma(-0.5, t97, 0.5 * t297)));
-    let t358 = fma(-0.5, t301, 0.5 * t240);
-    let t359 = dq6 * t358;
-    let t360 = fma(0.5, t303, fma(-0.5, t233, fma(-0.5, t97, 0.5 * t232)));
-    let t361 = dq4 * t6 * t7 * t50;
-    let t362 = fma(-0.5, t306, fma(-0.5, t304, 0.5 * t305));
-    let t363 = dq4 * t7 * t7 * t210;
-    let t19_f = fma(0.5, t277, fma(-0.5, t234, fma(-0.5, t231, 0.5 * t276)));
-    let t364 = fma(0.5, t278, t19_f);
-    let t365 = fma(0.5, t280, fma(-0.5, t260, fma(-0.5, t258, 0.5 * t279)));
-    let t20_f = fma(0.5, t284, fma(-0.5, t273, fma(-0.5, t272, 0.5 * t281)));
-    let t366 = fma(0.5, t285, t20_f);
-    let t367 = fma(-0.5, t292, fma(0.5, t288, fma(-0.5, t287, 0.5 * t286)));
-    let t21_f = fma(-0.5, t296, fma(-0.5, t202, fma(-0.5, t199, t196)) + t295);
-    let t368 = fma(0.5, t298, t21_f);
-    let t369 = fma(-0.5, t299, fma(-0.5, t297, fma(0.5, t233, 0.5 * t97)));
-    let t370 = fma(-0.5, t302, fma(0.5, t300, fma(-0.5, t235, 0.5 * t236)));
-    let t371 = dq6 * t370;
-    let t372 = fma(-0.5, t303, fma(0.5, t233, fma(-0.5, t232, 0.5 * t97)));
-    let t373 = fma(0.5, t306, fma(-0.5, t304, 0.5 * t305));
-    let t374 = t209 - t208;
-    let t375 = fma(-0.5, t241, fma(-0.5, t238, 0.5 * t289));
-    let t376 = fma(0.5, t290, fma(-0.5, t265, fma(-0.5, t263, 0.5 * t264)));
-    let t377 = fma(-0.5, t274, 0.5 * t291);
-    let t378 = fma(0.5, t292, fma(-0.5, t288, fma(-0.5, t286, 0.5 * t287)));
-    let t379 = fma(-0.5, t217, t208 - t209);
-    let t380 = dq2 * t379;
-    let t381 = dq3 * t379;
-    let t382 = fma(-0.5, t240, 0.5 * t301);
-    let t383 = dq4 * t382;
-    let t384 = fma(0.5, t302, fma(-0.5, t300, fma(-0.5, t236, 0.5 * t235)));
-    let t385 = dq5 * t384;
-    let t386 = fma(-0.5, t306, fma(-0.5, t305, 0.5 * t304));
-    let t22_f = fma(dq5, t310, fma(dq4, t309, fma(dq3, t308, dq2 * t307)));
-    let t23_f = fma(
-        dq4,
-        t313,
-        fma(
-            dq3,
-            t312,
-            fma(
-                dq2,
-                fma(
-                    -t1,
-                    fma(-p.m2 * p.r2y, p.r2z, fma(t2, t135, t131)),
-                    t0
-                        * fma(
-                            -p.m2 * p.r2x,
-                            p.r2z,
-                            fma(
-                                p.a2,
-                                fma(
-                                    -p.m6 * p.r6z * t5,
-                                    t7,
-                                    fma(p.m3, p.r3y, fma(-p.m2, p.r2z, p.d3 * t68)),
-                                ),
-                                fma(t3, t130, t125),
-                            ),
-                        ),
-                ),
-                dq1 * t307,
-            ),
-        ),
-    );
-    let t24_f = fma(
-        dq4,
-        t316,
-        fma(
-            dq3,
-            fma(
-                p.m3 * p.r3y,
-                fma(t1, -t150 - t151, t249),
-                fma(
-                    p.d3,
-                    fma(t1, fma(t2, t89, -t144), t0 * fma(-t3, t113, t106)),
-                    t5
-                        * fma(
-                            t7,
-                            fma(t1, fma(t2, t108, -t137), t0 * fma(-t3, t83, t139)),
-                            fma(2.0, t243, t242),
-                        ),
-                ) + t251,
-            ),
-            fma(dq2, t312, dq1 * t308),
-        ),
-    );
-    let t25_f = fma(
-        dq4 * t7,
-        fma(
-            t1,
-            fma(p.m6 * p.r6z * t3, -t40 - t41, t2 * t188),
-            t0 * fma(p.a2 * p.m6 * p.r6z, t5, fma(p.m6 * p.r6z * t2, t42, t3 * t188)),
-        ),
-        fma(dq3, t316, fma(dq2, t313, dq1 * t309)),
-    );
-    let t26_f = fma(dq4, t319, fma(dq3, t317, fma(dq2, t314, dq1 * t310)));
-    let t27_f = fma(dq4, t320, fma(dq3, t318, fma(dq2, t315, dq1 * t311)));
-    let t28_f = fma(
-        dq5,
-        t324,
-        fma(dq4, t323, fma(dq3, t322, dq1 * fma(-0.5, t174, -0.5 * t173))),
-    );
-    let t29_f = fma(
-        dq3 * p.a2,
-        t114 - t178,
-        fma(0.5, t331, fma(dq1, t322, t327 + t330)),
-    );
-    let t30_f = fma(
-        dq4 * t7,
-        fma(t4, t172, -t110),
-        fma(dq3, t326, fma(dq2, t326, dq1 * t323)),
-    );
-    let t31_f = fma(dq4, t333, fma(dq3, t332, fma(dq2, t328, dq1 * t324)));
-    let t32_f = fma(
-        dq5,
-        t344,
-        fma(
-            dq4,
-            t343,
-            fma(dq2, t342, dq1 * fma(-0.5, t177, fma(-0.5, t176, fma(-0.5, t175, t179)))),
-        ),
-    );
-    let t33_f = fma(dq3, t346, fma(dq2, t346, fma(dq1, t343, t335)));
-    let t34_f = fma(dq3, t349, fma(dq2, t348, fma(dq1, t344, t337)));
-    let t35_f = fma(
-        dq5,
-        t353,
-        fma(
-            dq3,
-            t352,
-            fma(dq2, t351, dq1 * (fma(-0.5, t190, fma(-0.5, t189, -t187)) - t191)),
-        ),
-    );
-    let t36_f = fma(
-        dq5 * t6 * t8 * t9,
-        t59,
-        fma(dq3, t360, fma(dq2, t357, dq1 * t353)) + t361,
-    );
-    let t37_f = fma(0.5, t363, fma(dq3, t358, fma(dq2, t358, dq1 * t354)));
-    let t38_f = fma(-0.5, t206, fma(-0.5, t205, fma(-0.5, t192, t202)));
-    let t39_f = fma(
-        dq4,
-        t366,
-        fma(dq3, t365, fma(dq2, t364, dq1 * fma(-0.5, t207, t38_f))),
-    );
-    let t40_f = fma(
-        dq3,
-        fma(-0.5, t199, t196) + t295,
-        fma(dq2, t368, fma(dq1, t365, t371)),
-    );
-    let t41_f = fma(dq3, t372, fma(dq2, t369, fma(dq1, t366, -t361)));
-    let t42_f = fma(dq4, t373, fma(dq3, t370, fma(dq2, t370, dq1 * t367)));
-    let t43_f = fma(
-        dq4,
-        t377,
-        fma(
-            dq3,
-            t376,
-            fma(dq2, t375, dq1 * fma(-0.5, t220, fma(-0.5, t219, -0.5 * t211))),
-        ),
-    );
-    let t44_f = fma(dq3, t382, fma(dq2, t382, fma(-0.5, t363, dq1 * t377)));
-    let t45_f = fma(dq4, t386, fma(dq3, t384, fma(dq2, t384, dq1 * t378)));
+    let t88_f = fma(t82, t350, fma(t81, t349, fma(t21, t347, t87_f)));
+    let t89_f = fma(t122, t267, fma(t30, t266, fma(t27, t265, t24 * t264)));
+    let t90_f = fma(t65, t224, fma(t64, t223, fma(t63, t222, t272 + t413)));
+    let t91_f = fma(t92, t222, fma(t91, t221, fma(t90, t220, t89 * t219)));
+    let t92_f = fma(t18, t270, fma(t94, t224, fma(t93, t223, t91_f)));
+    let t93_f = fma(t82, t274, fma(t81, t273, fma(t21, t271, t92_f)));
+    let t94_f = fma(t134, t222, fma(t133, t221, fma(t132, t220, t131 * t219)));
+    let t95_f = fma(t24, t270, fma(t136, t224, fma(t135, t223, t94_f)));
+    let t96_f = fma(t122, t273, fma(t30, t272, fma(t27, t271, t95_f)));
     [
         [
-            fma(dq6, t311, t22_f),
-            fma(dq6, t315, fma(dq5, t314, t23_f)),
-            fma(dq6, t318, fma(dq5, t317, t24_f)),
-            fma(dq6, t320, fma(dq5, t319, t25_f)),
+            0.5
+                * (fma(-2.0 * t49, t56, fma(2.0, t58, 2.0 * dq2 * t50))
+                    + (fma(-2.0 * t67, t78, fma(2.0, t80, 2.0 * t60 * t69)) + t361)),
+            fma(dq1, t52 + t392, fma(0.5, t409, 0.5 * t408)),
+            fma(-0.5, t404, fma(0.5, t401, fma(-t65, t389, t63_f))),
+            fma(-0.5, t381, fma(0.5, t380, t66_f)),
+            t343,
+            t265,
+        ],
+        [
+            fma(-0.5, t409, 0.5 * t408),
+            fma(0.5, fma(-2.0 * p.r2z, t57, 2.0 * t58) + t397, dq1 * (t53 + t393)),
+            fma(-0.5, t406, t68_f),
+            t386,
+            t344,
+            t266,
+        ],
+        [
+            fma(0.5, t404, fma(0.5, t401, fma(-0.5, t398, 0.5 * t396))),
+            t407 + t410,
+            fma(t59, fma(-0.5, t399, 0.5 * t394), t69_f),
+            fma(t59, fma(-0.5, t385, t71_f), fma(t14, fma(0.5, t384, t70_f), t386)),
+            fma(t59, t346, fma(t14, t345, t344)),
+            fma(t59, t268, fma(t14, t267, t266)),
+        ],
+        [
+            fma(0.5, t381, fma(-0.5, t380, fma(0.5, t377, t72_f))),
+            t387 + t411,
             fma(
-                dq6,
-                t321,
-                fma(
-                    dq5,
-                    fma(
-                        p.d3 * p.m6 * p.r6z,
-                        t148,
+                t59,
+                fma(-0.5, t376, 0.5 * t385),
+                fma(t14, fma(-0.5, t384, 0.5 * t375), t73_f),
+            ),
+            fma(
+                0.5 * dq6 * t7 * t7,
+                fma(-2.0, t47, 2.0 * t46),
+                dq5 * t6 * t7
+                    * fma(
+                        p.i6xx,
+                        fma(-t9, t9, 1.0),
                         fma(
-                            t5,
-                            fma(
-                                t1,
-                                fma(
-                                    -p.a3 * p.m6 * p.r6z * t3,
-                                    t7,
-                                    -p.d4 * p.m6 * p.r6z * t2 * t7,
-                                ),
-                                t0
-                                    * fma(
-                                        -p.m6 * p.r6z * t7,
-                                        t163,
-                                        -p.d4 * p.m6 * p.r6z * t3 * t7,
-                                    ),
-                            ),
-                            t251,
+                            p.i6yy * t9,
+                            t9,
+                            fma(p.m6 * p.r6z, p.r6z, p.i5xx - p.i5zz - p.i6zz),
                         ),
                     ),
-                    t26_f,
-                ),
             ),
-            fma(dq5, t321, t27_f),
+            fma(t83, fma(-0.5, t342, fma(0.5, t341, fma(0.5, t324, t78_f))), t79_f),
+            fma(t83, t269, t80_f),
         ],
         [
-            fma(dq6, t325, t28_f),
-            fma(dq5, t328, fma(0.5 * dq3 * p.a2, t293, t327)) + t330,
-            fma(dq5, t332, t29_f),
-            fma(dq5, t333, t30_f) + t335,
+            t347,
+            t348 + t412,
+            fma(t59, t350, fma(t14, t349, t81_f)),
             fma(
-                dq5,
-                fma(
-                    -p.m6 * p.r6z * t4 * t7,
-                    t39,
-                    fma(p.m6 * p.r6z * t6, fma(-p.a2, t2, -p.a3), -t228),
-                ),
-                t31_f,
-            ) + t337,
-            fma(dq1, t325, t338) + t339 + t340 + t341,
-        ],
-        [
-            fma(dq6, t345, t32_f),
-            fma(dq5, t348, fma(dq1, t342, fma(-0.5, t331, t330)) + t347),
-            fma(dq5, t349, t330 + t347),
-            fma(dq5, t350, fma(dq4 * t7, t225, t33_f)),
-            fma(
-                dq5,
-                fma(-p.d4 * p.m6 * p.r6z * t4, t7, -t227 - t228),
-                fma(dq4, t350, t34_f),
+                t83,
+                fma(0.5, t342, fma(-0.5, t341, fma(-0.5, t323, 0.5 * t324))),
+                t88_f,
             ),
-            fma(dq1, t345, t338 + t339 + t340 + t341),
+            dq6 * (t47 - t46),
+            fma(t124, t269, fma(t123, t268, t89_f)),
         ],
         [
-            fma(dq6, t354, t35_f),
-            fma(
-                dq5,
-                t357,
-                fma(dq2, fma(-0.5, t186, fma(-0.5, t185, -t182)) - t187, dq1 * t351)
-                    + t356,
-            ) + t359,
-            fma(dq5, t360, fma(dq2, t355, fma(dq1, t352, t356 + t359))),
-            fma(0.5 * dq6 * t7 * t7, t210, dq5 * t6 * t7 * t50),
-            fma(dq6, t362, t36_f),
-            fma(dq5, t362, t37_f),
-        ],
-        [
-            fma(dq6, t367, t39_f),
-            fma(
-                dq4,
-                t369,
-                fma(
-                    dq3,
-                    t368,
-                    fma(dq2, fma(-0.5, t294, fma(-0.5, t199, t196)) + t295, dq1 * t364),
-                ),
-            ) + t371,
-            fma(dq4, t372, t40_f),
-            fma(dq6, t373, t41_f),
-            dq6 * t374,
-            fma(dq5, t374, t42_f),
-        ],
-        [
-            fma(dq5, t378, t43_f),
-            fma(dq1, t375, t380) + t381 + t383 + t385,
-            fma(dq1, t376, t380 + t381 + t383 + t385),
-            fma(dq5, t386, t44_f),
-            fma(dq5, t208 - t209, t45_f),
+            t271,
+            t272 + t413,
+            fma(t59, t274, fma(t14, t273, t90_f)),
+            fma(t83, t275, t93_f),
+            fma(t124, t275, fma(t123, t274, t96_f)),
             0.0,
         ],
     ]
@@ -1451,923 +1151,650 @@ pub fn coriolis_times(
     let t7 = q5.sin();
     let t8 = q6.cos();
     let t9 = q6.sin();
-    let t10 = t0 * t2;
-    let t11 = t1 * t3;
-    let t12 = t0 * t3;
-    let t13 = t1 * t2;
-    let t14 = t2 * t4 * t6;
-    let t15 = t3 * t7;
-    let t16 = t14 - t15;
-    let t17 = t2 * t4 * t7;
-    let t18 = t3 * t6;
-    let t19 = -t17 - t18;
-    let t20 = t3 * t4 * t6;
-    let t21 = t2 * t7;
-    let t22 = t20 + t21;
-    let t23 = t3 * t4 * t7;
-    let t24 = t2 * t6;
-    let t25 = t24 - t23;
-    let t26 = t0 * t16;
-    let t27 = t1 * t22;
-    let t28 = t0 * t19;
-    let t29 = t1 * t25;
-    let t30 = t0 * t22;
-    let t31 = fma(t1, t16, t30);
-    let t32 = t1 * t19;
-    let t33 = t0 * t25;
-    let t34 = p.a2 * t3;
-    let t35 = p.a3 + p.r3x;
-    let t36 = p.r3z * p.r3z;
-    let t37 = p.d3 * t5;
-    let t38 = p.a3 * t4;
-    let t39 = p.d4 - t34;
-    let t40 = p.d3 * t4;
-    let t41 = p.a3 * t5;
-    let t42 = t40 + t41;
-    let t43 = p.i6xx * t9 * t9;
-    let t44 = t9 * t9;
-    let t45 = p.a3 * p.m6 * p.r6z * t7;
-    let t46 = p.m6 * p.r6z * p.r6z;
-    let t47 = p.i6yy * t9 * t9;
-    let t48 = 1.0 - t44;
-    let t49 = p.i6xx * t48;
-    let t50 = p.i5xx - p.i5zz - p.i6zz + t46 + t47 + t49;
-    let t51 = t7 * t50;
-    let t52 = fma(2.0, t44, -1.0);
-    let t53 = p.i6xx * t52;
-    let t54 = fma(-2.0, t44, 1.0);
-    let t55 = p.i6yy * t54;
-    let t56 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t53 + t55;
-    let t57 = fma(t7 * t7, t50, p.i4zz - p.i4xx - p.i5xx + p.i5yy) + t53 + t55;
-    let t58 = t5 * t57;
-    let t59 = p.i6yy - p.i6xx;
-    let t60 = fma(2.0 * t4 * t6 * t8 * t9, t59, t58);
-    let t61 = t5 * t60;
-    let t62 = p.i6xx * (t44 - 1.0);
-    let t63 = p.i5zz - p.i5xx + p.i6zz - t46 - t47 + t62;
-    let t64 = t7 * t63;
-    let t65 = p.a3 * p.m6 * p.r6z * t4;
-    let t66 = t64 + t65;
-    let t67 = t7 * t66;
-    let t68 = -p.m3 - p.m4 - p.m5 - p.m6;
-    let t69 = p.a3 * t68;
-    let t70 = p.m3 * p.r3x;
-    let t71 = p.a3 * fma(-2.0, t70, t69);
-    let t72 = p.d4 * (p.m4 + p.m5 + p.m6);
-    let t73 = p.m4 * p.r4y;
-    let t74 = p.m6 * p.r6z * t6;
-    let t75 = p.d4 * fma(2.0, t74, fma(2.0, t73, t72));
-    let t76 = p.r3x * p.r3x;
-    let t77 = p.m3 * (t36 - t76);
-    let t78 = p.m4 * p.r4y * p.r4y;
-    let t79 = fma(
-        2.0,
-        t67,
-        p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t46 + t47 + t49
-            + t61,
-    ) + t71 + t75 + t77 + t78;
-    let t80 = t2 * t79;
-    let t81 = t6 * t63;
-    let t82 = p.d4 * p.m6 * p.r6z;
-    let t83 = t81 - t82;
-    let t84 = t4 * t83;
-    let t85 = p.i6xx - p.i6yy;
-    let t86 = t5 * t8 * t9 * t85;
-    let t87 = t84 + t86;
-    let t88 = p.m3 * p.r3z;
-    let t89 = t72 + t73 + t74 + t88;
-    let t90 = p.m3 * p.r3x * p.r3z;
-    let t91 = fma(p.a3, t89, t7 * t87) + t90;
-    let t92 = t3 * t91;
-    let t93 = p.m6 * p.r6z * t4 * t7;
-    let t94 = t69 - t70 + t93;
-    let t95 = fma(p.a2, t94, fma(2.0, t92, t80));
-    let t96 = fma(
-        p.i6yy,
-        t52,
-        fma(p.i6xx, t54, fma(t7 * t7, t63, p.i4xx - p.i4zz + p.i5xx - p.i5yy)),
-    );
-    let t97 = t4 * t6 * t8 * t9 * t85;
-    let t98 = fma(2.0, t97, t5 * t96);
-    let t99 = t51 - t65;
-    let t100 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
-    let t101 = p.d4 * (-p.m4 - p.m5 - p.m6);
-    let t0_f = fma(
-        p.a3,
-        fma(2.0, t70, t100),
-        fma(
-            2.0 * t7,
-            t99,
-            fma(
-                t5,
-                t98,
-                p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t46 - t47
-                    + t62 - t78,
-            ),
-        ),
-    );
-    let t102 = fma(
-        p.m3,
-        t76 - t36,
-        fma(p.d4, fma(-2.0, t74, fma(-2.0, t73, t101)), t0_f),
-    );
-    let t103 = t2 * t91;
-    let t104 = fma(p.a2, t89, fma(2.0, t103, t3 * t102));
-    let t105 = fma(t1, t104, t0 * t95);
-    let t106 = t2 * t94;
-    let t107 = fma(
-        p.m2,
-        fma(-p.r2x, p.r2x, p.r2y * p.r2y),
-        fma(
-            p.a2,
-            fma(
-                -2.0 * p.m2,
-                p.r2x,
-                fma(p.a2, -p.m2 - p.m3 - p.m4 - p.m5 - p.m6, 2.0 * t106),
-            ),
-            fma(
-                2.0,
-                t67,
-                p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
-                    - p.i6zz + t46 + t47 + t49 + t61,
-            ) + t71 + t75 + t77 + t78,
-        ),
-    );
-    let t108 = fma(t6, t50, t82);
-    let t109 = t4 * t108;
-    let t110 = t5 * t8 * t9 * t59;
-    let t111 = t109 + t110;
-    let t112 = t7 * t111;
-    let t113 = t101 - t73 - t74 - t88;
-    let t114 = t2 * t113;
-    let t115 = p.a3 * t113;
-    let t116 = fma(
-        -p.m2 * p.r2x,
-        p.r2y,
-        fma(p.a2, fma(-p.m2, p.r2y, t114), t112 - t90) + t115,
-    );
-    let t117 = t3 * t79;
-    let t118 = t112 - t90 + t115;
-    let t119 = t70 - t93 + t100;
-    let t120 = p.m6 * p.r6z * (t37 - t38);
-    let t121 = t4 * t57;
-    let t122 = t5 * t6 * t8 * t9 * t85;
-    let t123 = fma(2.0, t122, t121 - t45);
-    let t124 = fma(p.m3 * p.r3y, t35, fma(p.d3, t94, fma(t5, t123, t6 * t8 * t9 * t59)));
-    let t125 = t2 * t124;
-    let t126 = t5 * t108;
-    let t127 = t4 * t8 * t9 * t85;
-    let t128 = t126 + t127;
-    let t129 = p.m3 * p.r3y * p.r3z;
-    let t130 = fma(p.d3, t89, t7 * t128) - t129;
-    let t131 = t3 * t124;
-    let t132 = t5 * t83;
-    let t133 = t4 * t8 * t9 * t59;
-    let t134 = t132 + t133;
-    let t135 = fma(p.d3, t113, fma(t7, t134, t129));
-    let t136 = fma(-p.a3 * p.m6, p.r6z, t4 * t7 * t50);
-    let t137 = t3 * t136;
-    let t138 = fma(t2, t83, t137);
-    let t139 = t2 * t136;
-    let t140 = fma(t3, t108, t139);
-    let t141 = fma(t1, t140, t0 * t138);
-    let t142 = fma(t1 * t2, t56, t0 * t3 * t56);
-    let t143 = fma(p.i6yy, -t12 - t13, p.i6xx * (t12 + t13));
-    let t144 = t3 * t94;
-    let t145 = t23 - t24;
-    let t146 = fma(t1, t145, t28);
-    let t147 = t17 + t18;
-    let t148 = fma(t0, t147, t29);
-    let t149 = fma(p.i6yy, t148, p.i6xx * t146);
-    let t150 = t3 * t35;
-    let t151 = p.r3z * t2;
-    let t152 = t3 * t111;
-    let t153 = t51 + t120;
-    let t154 = fma(-p.a2 * p.m6 * p.r6z, t4, fma(t2, t153, t152));
-    let t155 = t2 * t111;
-    let t156 = fma(p.m6 * p.r6z, t38 - t37, t64);
-    let t157 = fma(t3, t156, t155);
-    let t158 = p.i4yy + p.i5zz + p.i6zz;
-    let t159 = -p.i4yy - p.i5zz - p.i6zz;
-    let t160 = p.i6yy * t48;
-    let t161 = fma(p.m6 * p.r6z, fma(p.d4, t6, p.r6z), p.i5yy + t43) + t160;
-    let t162 = t3 * t161;
-    let t163 = fma(-p.a3, t2, -p.a2);
-    let t164 = fma(p.m6 * p.r6z * t6, t163, t162);
-    let t165 = fma(p.a3 * p.m6 * p.r6z * t3, t6, t2 * t161);
-    let t166 = -t20 - t21;
-    let t167 = t15 - t14;
-    let t168 = t1 * t167;
-    let t169 = fma(t0, t166, t168);
-    let t170 = fma(p.i6yy, t31, p.i6xx * t169);
-    let t171 = t0 * t167;
-    let t172 = fma(p.m6 * p.r6z, t34 - p.d4, t81);
-    let t173 = t0 * fma(2.0 * t0, t116, fma(t1, t107, 2.0 * t3 * t105));
-    let t174 = t1
-        * fma(-2.0 * t1, t116, fma(t0, t107, 2.0 * t3 * fma(-t1, t95, t0 * t104)));
-    let t175 = t1
-        * fma(
-            -2.0 * p.a2 * t0 * t3,
-            t113,
-            fma(
-                -2.0 * p.a2 * t1 * t3,
-                t94,
-                fma(
-                    2.0 * t3,
-                    fma(t1, fma(-2.0, t92, t2 * t102), t0 * fma(2.0, t103, -t117)),
-                    2.0 * t2 * t105,
-                ),
-            ),
-        );
-    let t176 = t2 * fma(2.0 * p.a2, t113, fma(2.0 * t2, t118, t117));
-    let t177 = t3 * fma(-2.0 * t3, t118, t80);
-    let t178 = t3 * t119;
-    let t179 = p.a2 * t3 * t119;
-    let t180 = t4 * t60;
-    let t181 = t5 * fma(-2.0 * t5 * t6 * t8 * t9, t59, t121);
-    let t182 = p.a3 * p.m6 * p.r6z * t5 * t7;
-    let t183 = fma(-2.0, t182, t180 + t181);
-    let t184 = t127 - t132;
-    let t185 = t4 * t98;
-    let t186 = t5 * fma(-2.0, t122, t4 * t96);
-    let t187 = p.a2 * p.m6 * p.r6z * t2 * t5 * t7;
-    let t188 = t133 - t126;
-    let t189 = t1
-        * fma(
-            2.0 * t0 * t7,
-            t188,
-            fma(
-                t1,
-                fma(-2.0, t187, fma(-2.0, t182, t180 + t181)),
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(2.0 * t2 * t7, t184, t3 * (fma(2.0, t182, t185) + t186)),
-                        t0
-                            * fma(
-                                -p.a2 * p.m6 * p.r6z * t5,
-                                t7,
-                                fma(2.0 * t3 * t7, t184, t2 * t183),
-                            ),
-                    ),
-            ),
-        );
-    let t190 = t3 * fma(2.0 * t2 * t7, t188, t3 * t183);
-    let t191 = p.m6 * p.r6z * t7 * t42;
-    let t192 = t6 * t7 * t50;
-    let t193 = t5 * fma(-2.0 * t4 * t7 * t8 * t9, t59, 2.0 * t5 * t6 * t7 * t50);
-    let t194 = t6 * t66;
-    let t195 = t6 * t7 * t63;
-    let t196 = p.d4 * p.m6 * p.r6z * t7;
-    let t197 = fma(-2.0, t196, fma(2.0, t195, fma(2.0, t194, t193)));
-    let t198 = fma(-t4 * t7 * t7, t63, fma(t6, t87, -t45));
-    let t199 = t5 * fma(-2.0 * t4 * t7 * t8 * t9, t85, 2.0 * t5 * t6 * t7 * t63);
-    let t200 = p.a2 * p.m6 * p.r6z * t7;
-    let t201 = p.m6 * p.r6z * t2 * t4 * t6;
-    let t202 = p.a2 * p.m6 * p.r6z * t2 * t4 * t6;
-    let t203 = t6 * t111;
-    let t204 = t4 * t7 * t7 * t50;
-    let t1_f = fma(-2.0, t196, fma(2.0, t195, fma(2.0, t194, t193)));
-    let t205 = t1
-        * fma(
-            2.0 * t0,
-            fma(p.a2 * p.m6 * p.r6z * t2, t7, t45 + t203 - t204),
-            fma(
-                t1,
-                fma(2.0, t202, t1_f),
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(
-                            2.0 * t2,
-                            t198,
-                            t3 * fma(2.0 * t6, t99, fma(2.0, t196, 2.0 * t192) + t199),
-                        ) - t200,
-                        t0
-                            * fma(
-                                p.a2 * p.m6 * p.r6z * t4,
-                                t6,
-                                fma(2.0 * t3, t198, t2 * t197),
-                            ),
-                    ),
-            ),
-        );
-    let t206 = t3 * fma(2.0 * t2, t45 + t203 - t204, fma(t3, t197, 2.0 * t200));
-    let t207 = t6 * fma(2.0, t120, t51);
-    let t208 = p.i6yy * t8 * t9;
-    let t209 = p.i6xx * t8 * t9;
-    let t210 = fma(-2.0, t209, 2.0 * t208);
-    let t211 = t7 * t7 * t210;
-    let t212 = fma(-4.0, t208, 4.0 * t209) + t211;
-    let t213 = fma(-2.0, t208, 2.0 * t209);
-    let t214 = t7 * t7 * t213;
-    let t215 = fma(
-        2.0,
-        t214,
-        fma(
-            t5,
-            fma(
-                2.0 * t4 * t6 * t8 * t8,
-                t59,
-                fma(-2.0 * t4 * t6 * t9 * t9, t59, t5 * t212),
-            ),
-            fma(-2.0, t209, 2.0 * t208),
-        ),
-    );
-    let t216 = fma(t5 * t8 * t8, t85, fma(-t5 * t9 * t9, t85, t4 * t6 * t213));
-    let t217 = t5
-        * fma(
-            2.0 * t4 * t6 * t8 * t8,
-            t85,
-            fma(-2.0 * t4 * t6 * t9 * t9, t85, t5 * (fma(-4.0, t209, 4.0 * t208) + t214)),
-        );
-    let t218 = fma(t5 * t8 * t8, t59, fma(-t5 * t9 * t9, t59, t4 * t6 * t210));
-    let t219 = t1
-        * fma(
-            2.0 * t0 * t7,
-            t218,
-            fma(
-                t1,
-                t215,
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(
-                            2.0 * t2 * t7,
-                            t216,
-                            t3 * (fma(2.0, t211, fma(-2.0, t208, 2.0 * t209)) + t217),
-                        ),
-                        t0 * fma(2.0 * t3 * t7, t216, t2 * t215),
-                    ),
-            ),
-        );
-    let t220 = t3 * fma(2.0 * t2 * t7, t218, t3 * t215);
-    let t221 = t1 * fma(t2, t130, -t131);
-    let t222 = t0 * fma(-t3, t135, t125);
-    let t223 = fma(
-        -p.d3 * p.m6 * p.r6z * t5,
-        t7,
-        fma(t5, fma(2.0, t97, -t58), t4 * t123),
-    );
-    let t224 = t1
-        * fma(-p.a2 * p.m6 * p.r6z * t4, t7, fma(t3 * t7, t109 - t86, t2 * t223));
-    let t225 = t84 - t110;
-    let t226 = t0 * fma(t2 * t7, t225, t3 * t223);
-    let t227 = p.a3 * p.m6 * p.r6z * t6;
-    let t228 = t5 * t7 * t8 * t9 * t85;
-    let t229 = fma(
-        p.d3 * p.m6 * p.r6z * t4,
-        t6,
-        fma(
-            -t7 * t8 * t9,
-            t59,
-            t5 * fma(-2.0, t228, fma(2.0 * t4 * t6 * t7, t50, -t227)),
-        ),
-    );
-    let t230 = p.d3 * p.m6 * p.r6z * t7;
-    let t231 = t1
-        * fma(
-            -p.a2 * p.m6 * p.r6z * t5,
-            t6,
-            fma(t3, fma(-t5 * t7 * t7, t50, t6 * t128) - t230, t2 * t229),
-        );
-    let t232 = t6 * t134;
-    let t233 = t5 * t7 * t7 * t63;
-    let t234 = t0 * fma(t2, t230 + t232 - t233, t3 * t229);
-    let t235 = t5 * t6 * t9 * t9 * t85;
-    let t236 = t5 * t6 * t8 * t8 * t85;
-    let t237 = fma(
-        t5,
-        fma(2.0, t236, fma(-2.0, t235, t4 * t212)),
-        fma(-t6 * t9 * t9, t59, t6 * t8 * t8 * t59),
-    );
-    let t238 = t1
-        * fma(
-            t3 * t7,
-            fma(t4 * t8 * t8, t85, fma(-t4 * t9 * t9, t85, t5 * t6 * t210)),
-            t2 * t237,
-        );
-    let t239 = fma(t4 * t8 * t8, t59, fma(-t4 * t9 * t9, t59, t5 * t6 * t213));
-    let t240 = t7 * t239;
-    let t241 = t0 * fma(t2 * t7, t239, t3 * t237);
-    let t242 = t4 * fma(-t1 * t3, t56, t0 * t2 * t56);
-    let t243 = t5 * t6 * t8 * t9 * fma(p.i6yy, t11 - t10, p.i6xx * (t10 - t11));
-    let t244 = t5 * fma(2.0, t243, fma(t7, fma(-t1, t138, t0 * t140), t242));
-    let t245 = p.d3 * fma(-t1, t114 + t144, t0 * fma(t3, t89, t106));
-    let t246 = t0 * t145;
-    let t247 = t1 * t147;
-    let t248 = t8 * t9 * fma(p.i6yy, t33 - t247, p.i6xx * (t246 - t32));
-    let t249 = t0 * fma(-p.r3z, t3, t2 * t35);
-    let t250 = p.m3 * p.r3y * fma(-t1, t150 + t151, t249);
-    let t251 = t8 * t9 * fma(p.i6yy, t32 + t33, p.i6xx * (t246 + t247));
-    let t252 = t4 * fma(2.0 * t5 * t6 * t8 * t9, t143, fma(t4, t142, t7 * t141));
-    let t253 = t5
-        * fma(
-            2.0 * t4 * t6 * t8 * t9,
-            t143,
-            fma(-t5, t142, t7 * fma(-t1 * t2 * t5 * t7, t50, -t0 * t3 * t5 * t7 * t50)),
-        );
-    let t254 = p.d3
-        * fma(-p.m6 * p.r6z * t1 * t2 * t5, t7, -p.m6 * p.r6z * t0 * t3 * t5 * t7);
-    let t255 = t0 * t2 * t5 * t7;
-    let t256 = t1 * t3 * t5 * t7;
-    let t257 = t8 * t9 * fma(p.i6yy, t256 - t255, p.i6xx * (t255 - t256));
-    let t258 = t5
-        * fma(
-            -2.0 * t5 * t7 * t8 * t9,
-            t143,
-            fma(
-                t7,
-                fma(
-                    t1,
-                    fma(-t3 * t7, t50, t2 * t4 * t6 * t50),
-                    t0 * fma(-t2 * t7, t63, t3 * t4 * t6 * t50),
-                ),
-                t6 * t141,
-            ),
-        );
-    let t259 = p.m6 * p.r6z * t3 * t7;
-    let t260 = p.d3
-        * fma(
-            t1,
-            t201 - t259,
-            t0 * fma(p.m6 * p.r6z * t3 * t4, t6, p.m6 * p.r6z * t2 * t7),
-        );
-    let t261 = t1 * t166;
-    let t262 = fma(-4.0, t208, 4.0 * t209);
-    let t263 = t5
-        * fma(
-            2.0 * t5 * t6 * t8 * t8,
-            t143,
-            fma(
-                -2.0 * t5 * t6 * t9 * t9,
-                t143,
-                fma(
-                    t4,
-                    fma(t1 * t2, t262, t0 * t3 * t262),
-                    t7
-                        * fma(
-                            t1,
-                            fma(t3 * t6, t210, t2 * t4 * t7 * t210),
-                            t0 * fma(t3 * t4 * t7, t210, t2 * t6 * t213),
-                        ),
-                ),
-            ),
-        );
-    let t264 = t9 * t9 * t149;
-    let t265 = t8 * t8 * t149;
-    let t266 = t7 * fma(-t1, t154, t0 * t157);
-    let t267 = t1 * t2 * t158;
-    let t268 = t0 * t3 * t159;
-    let t269 = t7 * fma(t1, fma(t2, t156, -t152), t0 * fma(-t3, t153, t155));
-    let t270 = t0 * t3 * t158;
-    let t271 = t1 * t2 * t159;
-    let t272 = t6 * fma(t1, t157, t0 * t154);
-    let t273 = t7
-        * fma(
-            t1,
-            fma(-t2 * t4 * t7, t50, t3 * t6 * t63),
-            t0 * fma(-t3 * t4 * t7, t50, t2 * t6 * t50),
-        );
-    let t274 = t7
-        * fma(t1, fma(t3 * t7, t213, t2 * t218), t0 * fma(t2 * t7, t210, t3 * t218));
-    let t275 = t0 * t165;
-    let t276 = t5 * fma(-t1, t164, t275);
-    let t277 = t8 * t9 * fma(p.i6yy, t26 - t27, p.i6xx * (t171 - t261));
-    let t278 = p.d3 * p.m6 * p.r6z * (t30 - t168);
-    let t279 = t5 * fma(t1, fma(p.a3 * p.m6 * p.r6z * t2, t6, -t162), t275);
-    let t280 = p.d3 * p.m6 * p.r6z * t31;
-    let t281 = t4 * fma(t1, t165, t0 * t164);
-    let t282 = t0 * t3 * t5 * t6;
-    let t283 = t1 * t2 * t5 * t6;
-    let t284 = t8 * t9 * fma(p.i6yy, -t282 - t283, p.i6xx * (t282 + t283));
-    let t285 = p.d3 * p.m6 * p.r6z * fma(-t1 * t3 * t5, t6, t0 * t2 * t5 * t6);
-    let t286 = t5 * fma(t1 * t2, t213, t0 * t3 * t213);
-    let t287 = t9 * t9 * t170;
-    let t288 = t8 * t8 * t170;
-    let t289 = p.i6zz * (t28 - t29);
-    let t290 = p.i6zz * t146;
-    let t291 = p.i6zz * fma(t0 * t3 * t5, t7, t1 * t2 * t5 * t7);
-    let t292 = p.i6zz * t169;
-    let t293 = fma(-2.0, t178, 2.0 * t114);
-    let t294 = p.a2 * fma(-2.0, t201, 2.0 * t259);
-    let t295 = p.a3 * p.m6 * p.r6z * t4 * t6;
-    let t296 = p.a2 * (t259 - t201);
-    let t297 = t6 * fma(t5, t172, t133);
-    let t298 = p.a2 * p.m6 * p.r6z * t3 * t7;
-    let t299 = t5 * fma(p.m6 * p.r6z, fma(t6, t39, p.r6z), p.i5yy + t43 + t160);
-    let t300 = t4 * t213;
-    let t301 = p.i6zz * t4 * t7;
-    let t302 = p.i6zz * t5 * t6;
-    let t303 = t5 * t161;
-    let t304 = t7 * t9 * t9 * t59;
-    let t305 = t7 * t8 * t8 * t59;
-    let t306 = p.i6zz * t7;
-    let t307 = fma(0.5, t174, 0.5 * t173);
-    let t308 = fma(0.5, t177, fma(0.5, t176, 0.5 * t175)) - t179;
-    let t309 = fma(0.5, t190, fma(0.5, t189, t187)) + t191;
-    let t2_f = fma(0.5, t206, fma(0.5, t205, fma(0.5, t192, -t202)));
-    let t310 = fma(0.5, t207, t2_f);
-    let t311 = fma(0.5, t220, fma(0.5, t219, 0.5 * t211));
-    let t3_f = fma(0.5, t245, fma(0.5, t244, fma(0.5, t222, 0.5 * t221)));
-    let t312 = fma(0.5, t250, fma(0.5, t248, t3_f));
-    let t4_f = fma(-0.5, t267, fma(0.5, t266, fma(0.5, t226, 0.5 * t224)));
-    let t313 = fma(0.5, t268, t4_f);
-    let t5_f = fma(0.5, t277, fma(0.5, t276, fma(0.5, t234, 0.5 * t231)));
-    let t314 = fma(0.5, t278, t5_f);
-    let t315 = fma(0.5, t289, fma(0.5, t241, 0.5 * t238));
-    let t6_f = fma(0.5, t257, fma(0.5, t254, fma(0.5, t253, 0.5 * t252)));
-    let t316 = fma(0.5, t271, fma(-0.5, t270, fma(0.5, t269, t6_f)));
-    let t7_f = fma(
-        0.5,
-        t279,
-        fma(
-            t8 * t9,
-            fma(p.i6yy, t26 + t261, p.i6xx * (t27 + t171)),
-            fma(0.5, t260, 0.5 * t258),
-        ),
-    );
-    let t317 = fma(0.5, t280, t7_f);
-    let t318 = fma(0.5, t290, fma(0.5, t265, fma(-0.5, t264, 0.5 * t263)));
-    let t8_f = fma(0.5, t284, fma(0.5, t281, fma(0.5, t273, 0.5 * t272)));
-    let t319 = fma(0.5, t285, t8_f);
-    let t320 = fma(0.5, t291, 0.5 * t274);
-    let t321 = fma(0.5, t292, fma(0.5, t288, fma(-0.5, t287, 0.5 * t286)));
-    let t9_f = fma(-0.5, t245, fma(-0.5, t244, fma(0.5, t222, 0.5 * t221)));
-    let t322 = fma(-0.5, t250, fma(-0.5, t248, t9_f));
-    let t10_f = fma(0.5, t267, fma(-0.5, t266, fma(0.5, t226, 0.5 * t224)));
-    let t323 = fma(-0.5, t268, t10_f);
-    let t11_f = fma(-0.5, t277, fma(-0.5, t276, fma(0.5, t234, 0.5 * t231)));
-    let t324 = fma(-0.5, t278, t11_f);
-    let t325 = fma(-0.5, t289, fma(0.5, t241, 0.5 * t238));
-    let t326 = fma(0.5, t186, fma(0.5, t185, t182)) + t187;
-    let t327 = dq4 * t326;
-    let t328 = fma(0.5, t294, fma(0.5, t199, -t196)) - t295;
-    let t329 = fma(0.5, t217, t209 - t208);
-    let t330 = dq6 * t329;
-    let t331 = dq2 * p.a2 * t293;
-    let t12_f = fma(0.5, t296, fma(-0.5, t202, fma(0.5, t199, -t196)) - t295);
-    let t332 = fma(0.5, t298, t12_f);
-    let t333 = fma(-0.5, t299, fma(0.5, t297, fma(-0.5, t233, 0.5 * t97)));
-    let t334 = fma(0.5, t301, 0.5 * t240);
-    let t335 = dq6 * t334;
-    let t336 = fma(0.5, t302, fma(0.5, t300, fma(-0.5, t235, 0.5 * t236)));
-    let t337 = dq6 * t336;
-    let t338 = dq2 * t329;
-    let t339 = dq3 * t329;
-    let t340 = dq4 * t334;
-    let t341 = dq5 * t336;
-    let t13_f = fma(0.5, t245, fma(-0.5, t222, fma(-0.5, t221, 0.5 * t244)));
-    let t342 = fma(0.5, t250, fma(0.5, t248, t13_f));
-    let t14_f = fma(0.5, t257, fma(0.5, t254, fma(0.5, t253, 0.5 * t252)));
-    let t343 = fma(-0.5, t271, fma(0.5, t270, fma(-0.5, t269, t14_f)));
-    let t344 = fma(-0.5, t280, fma(-0.5, t279, fma(0.5, t260, 0.5 * t258)));
-    let t345 = fma(-0.5, t290, fma(0.5, t265, fma(-0.5, t264, 0.5 * t263)));
-    let t346 = fma(0.5, t186, fma(0.5, t185, t182));
-    let t347 = dq4 * t346;
-    let t15_f = fma(0.5, t296, fma(0.5, t202, fma(0.5, t199, -t196)) - t295);
-    let t348 = fma(-0.5, t298, t15_f);
-    let t349 = fma(0.5, t199, -t196) - t295;
-    let t350 = fma(-0.5, t303, fma(-0.5, t233, fma(0.5, t232, 0.5 * t97)));
-    let t16_f = fma(-0.5, t267, fma(-0.5, t226, fma(-0.5, t224, 0.5 * t266)));
-    let t351 = fma(0.5, t268, t16_f);
-    let t17_f = fma(-0.5, t254, fma(-0.5, t253, fma(-0.5, t252, 0.5 * t269)));
-    let t352 = fma(0.5, t271, fma(-0.5, t270, fma(-0.5, t257, t17_f)));
-    let t18_f = fma(-0.5, t284, fma(-0.5, t281, fma(0.5, t273, 0.5 * t272)));
-    let t353 = fma(-0.5, t285, t18_f);
-    let t354 = fma(-0.5, t291, 0.5 * t274);
-    let t355 = fma(-0.5, t186, fma(-0.5, t185, -t182));
-    let t356 = dq3 * t355;
-    let t357 = fma(0.5, t299, fma(-0.5, t233, fma(-0.5, t97, 0.5 * t297)));
-    let t358 = fma(-0.5, t301, 0.5 * t240);
-    let t359 = dq6 * t358;
-    let t360 = fma(0.5, t303, fma(-0.5, t233, fma(-0.5, t97, 0.5 * t232)));
-    let t361 = dq4 * t6 * t7 * t50;
-    let t362 = fma(-0.5, t306, fma(-0.5, t304, 0.5 * t305));
-    let t363 = dq4 * t7 * t7 * t210;
-    let t19_f = fma(0.5, t277, fma(-0.5, t234, fma(-0.5, t231, 0.5 * t276)));
-    let t364 = fma(0.5, t278, t19_f);
-    let t365 = fma(0.5, t280, fma(-0.5, t260, fma(-0.5, t258, 0.5 * t279)));
-    let t20_f = fma(0.5, t284, fma(-0.5, t273, fma(-0.5, t272, 0.5 * t281)));
-    let t366 = fma(0.5, t285, t20_f);
-    let t367 = fma(-0.5, t292, fma(0.5, t288, fma(-0.5, t287, 0.5 * t286)));
-    let t21_f = fma(-0.5, t296, fma(-0.5, t202, fma(-0.5, t199, t196)) + t295);
-    let t368 = fma(0.5, t298, t21_f);
-    let t369 = fma(-0.5, t299, fma(-0.5, t297, fma(0.5, t233, 0.5 * t97)));
-    let t370 = fma(-0.5, t302, fma(0.5, t300, fma(-0.5, t235, 0.5 * t236)));
-    let t371 = dq6 * t370;
-    let t372 = fma(-0.5, t303, fma(0.5, t233, fma(-0.5, t232, 0.5 * t97)));
-    let t373 = fma(0.5, t306, fma(-0.5, t304, 0.5 * t305));
-    let t374 = t209 - t208;
-    let t375 = fma(-0.5, t241, fma(-0.5, t238, 0.5 * t289));
-    let t376 = fma(0.5, t290, fma(-0.5, t265, fma(-0.5, t263, 0.5 * t264)));
-    let t377 = fma(-0.5, t274, 0.5 * t291);
-    let t378 = fma(0.5, t292, fma(-0.5, t288, fma(-0.5, t286, 0.5 * t287)));
-    let t379 = fma(-0.5, t217, t208 - t209);
-    let t380 = dq2 * t379;
-    let t381 = dq3 * t379;
-    let t382 = fma(-0.5, t240, 0.5 * t301);
-    let t383 = dq4 * t382;
-    let t384 = fma(0.5, t302, fma(-0.5, t300, fma(-0.5, t236, 0.5 * t235)));
-    let t385 = dq5 * t384;
-    let t386 = fma(-0.5, t306, fma(-0.5, t305, 0.5 * t304));
-    let t22_f = fma(dq5, t310, fma(dq4, t309, fma(dq3, t308, dq2 * t307)));
-    let t23_f = fma(
-        dq4,
-        t313,
-        fma(
-            dq3,
-            t312,
-            fma(
-                dq2,
-                fma(
-                    -t1,
-                    fma(-p.m2 * p.r2y, p.r2z, fma(t2, t135, t131)),
-                    t0
-                        * fma(
-                            -p.m2 * p.r2x,
-                            p.r2z,
-                            fma(
-                                p.a2,
-                                fma(
-                                    -p.m6 * p.r6z * t5,
-                                    t7,
-                                    fma(p.m3, p.r3y, fma(-p.m2, p.r2z, p.d3 * t68)),
-                                ),
-                                fma(t3, t130, t125),
-                            ),
-                        ),
-                ),
-                dq1 * t307,
-            ),
-        ),
-    );
-    let t24_f = fma(
-        dq4,
-        t316,
-        fma(
-            dq3,
-            fma(
-                p.m3 * p.r3y,
-                fma(t1, -t150 - t151, t249),
-                fma(
-                    p.d3,
-                    fma(t1, fma(t2, t89, -t144), t0 * fma(-t3, t113, t106)),
-                    t5
-                        * fma(
-                            t7,
-                            fma(t1, fma(t2, t108, -t137), t0 * fma(-t3, t83, t139)),
-                            fma(2.0, t243, t242),
-                        ),
-                ) + t251,
-            ),
-            fma(dq2, t312, dq1 * t308),
-        ),
-    );
-    let t25_f = fma(
-        dq4 * t7,
-        fma(
-            t1,
-            fma(p.m6 * p.r6z * t3, -t40 - t41, t2 * t188),
-            t0 * fma(p.a2 * p.m6 * p.r6z, t5, fma(p.m6 * p.r6z * t2, t42, t3 * t188)),
-        ),
-        fma(dq3, t316, fma(dq2, t313, dq1 * t309)),
-    );
-    let t26_f = fma(dq4, t319, fma(dq3, t317, fma(dq2, t314, dq1 * t310)));
-    let t27_f = fma(dq4, t320, fma(dq3, t318, fma(dq2, t315, dq1 * t311)));
-    let t28_f = fma(
-        fma(dq6, t320, fma(dq5, t319, t25_f)),
+    let t10 = t0;
+    let t11 = -t1;
+    let t12 = p.a2 * t0;
+    let t13 = t1;
+    let t14 = p.a2 * t1;
+    let t15 = t2 * t10;
+    let t16 = t3 * t10;
+    let t17 = fma(t3, t11, t15);
+    let t18 = fma(t2, t11, -t16);
+    let t19 = fma(p.a3 * t3, t11, fma(p.a3 * t2, t10, t12));
+    let t20 = fma(t2, t13, t16);
+    let t21 = fma(-t3, t13, t15);
+    let t22 = fma(p.a3 * t3, t10, fma(p.a3 * t2, t13, t14));
+    let t23 = t4 * t17;
+    let t24 = t5 * t17;
+    let t25 = fma(p.d4, t18, t19);
+    let t26 = t4 * t20;
+    let t27 = t5 * t20;
+    let t28 = fma(p.d4, t21, t22);
+    let t29 = -t5;
+    let t30 = t4;
+    let t31 = fma(t7, t18, t6 * t23);
+    let t32 = -t24;
+    let t33 = fma(-t7, t23, t6 * t18);
+    let t34 = fma(t7, t21, t6 * t26);
+    let t35 = -t27;
+    let t36 = fma(-t7, t26, t6 * t21);
+    let t37 = t6 * t29;
+    let t38 = -t30;
+    let t39 = -t7 * t29;
+    let t40 = fma(t9, t32, t8 * t31);
+    let t41 = fma(-t9, t31, t8 * t32);
+    let t42 = fma(t9, t35, t8 * t34);
+    let t43 = fma(-t9, t34, t8 * t35);
+    let t44 = fma(t9, t38, t8 * t37);
+    let t45 = fma(-t9, t37, t8 * t38);
+    let t46 = p.i6yy * t8 * t9;
+    let t47 = p.i6xx * t8 * t9;
+    let t48 = fma(p.r2y, t11, fma(p.r2x, t10, t12));
+    let t49 = fma(p.r2y, t10, fma(p.r2x, t13, t14));
+    let t50 = fma(p.i2yy * t10, t11, p.i2xx * t10 * t13);
+    let t51 = p.m2 * t48;
+    let t52 = fma(-t49, t51, t50);
+    let t53 = -p.r2z * t51;
+    let t54 = dq2 * t48;
+    let t55 = -dq1 * t48;
+    let t56 = p.m2 * t54;
+    let t57 = p.m2 * t55;
+    let t58 = p.m2 * fma(p.r2z, t55, fma(t49, t54, t48 * fma(-dq2, t49, dq1 * p.r2z)));
+    let t59 = -t12;
+    let t60 = dq2 + dq3;
+    let t61 = dq3 * t14;
+    let t62 = dq3 * t59;
+    let t63 = fma(-t59, t60, t62);
+    let t64 = fma(t14, t60, -t61);
+    let t65 = -dq1 * t14;
+    let t66 = fma(p.r3z, t18, fma(p.r3x, t17, t19));
+    let t67 = fma(p.r3z, t21, fma(p.r3x, t20, t22));
+    let t68 = p.d3 - p.r3y;
+    let t69 = fma(p.i3zz * t18, t21, p.i3xx * t17 * t20);
+    let t70 = p.m3 * t66;
+    let t71 = p.m3 * t67;
+    let t72 = p.m3 * t68;
+    let t73 = fma(-t67, t70, t69);
+    let t74 = -t68 * t70;
+    let t75 = fma(-t60, t67, fma(dq1, t68, t61));
+    let t76 = fma(t60, t66, t62);
+    let t77 = -dq1 * t66;
+    let t78 = p.m3 * t76;
+    let t79 = p.m3 * t77;
+    let t80 = p.m3 * fma(t68, t77, fma(t67, t76, t66 * t75));
+    let t81 = -p.d3 * t21;
+    let t82 = p.d3 * t18;
+    let t83 = fma(-t18, t22, t19 * t21);
+    let t84 = dq4 * t18;
+    let t85 = fma(dq4, t21, dq1);
+    let t86 = fma(dq4, t81, t61);
+    let t87 = fma(dq4, t82, t62);
+    let t88 = dq4 * t83;
+    let t89 = -t21 * t60;
+    let t90 = t18 * t60;
+    let t91 = fma(-t18, t85, t21 * t84);
+    let t92 = fma(-t21, t88, fma(-t60, t82, t83 * t85));
+    let t93 = fma(t18, t88, fma(-t83, t84, t60 * t81));
+    let t94 = fma(-t18, t87, fma(t21, t86, fma(-t81, t85, t82 * t84)));
+    let t95 = fma(p.r4y, t18, t25);
+    let t96 = fma(p.r4y, t21, t28);
+    let t97 = fma(p.i4zz * t24, t24, fma(p.i4yy * t18, t18, p.i4xx * t23 * t23));
+    let t98 = fma(p.i4zz * t24, t27, fma(p.i4yy * t18, t21, p.i4xx * t23 * t26));
+    let t99 = fma(p.i4zz * t24, t30, p.i4xx * t23 * t29);
+    let t100 = fma(p.i4zz * t27, t27, fma(p.i4yy * t21, t21, p.i4xx * t26 * t26));
+    let t101 = fma(p.i4zz * t27, t30, p.i4xx * t26 * t29);
+    let t102 = fma(p.i4zz * t30, t30, p.i4xx * t29 * t29);
+    let t103 = p.m4 * t95;
+    let t104 = p.m4 * t96;
+    let t105 = p.d3 * p.m4;
+    let t106 = p.d3 * p.d3;
+    let t107 = p.m4 * (fma(t96, t96, t95 * t95) + t106);
+    let t108 = fma(-t95, t103, t97) + t107;
+    let t109 = fma(-t96, t103, t98);
+    let t110 = fma(-p.d3, t103, t99);
+    let t111 = fma(-t96, t104, t100 + t107);
+    let t112 = fma(-p.d3, t104, t101);
+    let t113 = fma(-p.d3, t105, t102 + t107);
+    let t114 = fma(-t60, t96, fma(p.d3, t85, t86));
+    let t115 = fma(-p.d3, t84, fma(t60, t95, t87));
+    let t116 = fma(-t85, t95, fma(t84, t96, t88));
+    let t117 = t84 * t101;
+    let t118 = p.m4 * t114;
+    let t119 = p.m4 * t115;
+    let t120 = p.m4 * t116;
+    let t121 = p.m4 * fma(p.d3, t116, fma(t96, t115, t95 * t114));
+    let t122 = fma(-p.d3, t27, t28 * t30);
+    let t123 = fma(-t25, t30, p.d3 * t24);
+    let t124 = fma(-t24, t28, t25 * t27);
+    let t125 = fma(dq5, t24, t84);
+    let t126 = fma(dq5, t27, t85);
+    let t127 = fma(dq5, t30, t60);
+    let t128 = fma(dq5, t122, t86);
+    let t129 = fma(dq5, t123, t87);
+    let t130 = fma(dq5, t124, t88);
+    let t131 = fma(-t27, t127, t30 * t126);
+    let t132 = fma(-t30, t125, t24 * t127);
+    let t133 = fma(-t24, t126, t27 * t125);
+    let t134 = fma(-t27, t130, fma(t30, t129, fma(-t123, t127, t124 * t126)));
+    let t135 = fma(-t30, t128, fma(t24, t130, fma(-t124, t125, t122 * t127)));
+    let t136 = fma(-t24, t129, fma(t27, t128, fma(-t122, t126, t123 * t125)));
+    let t137 = fma(p.i5zz * t33, t33, fma(p.i5yy * t32, t32, p.i5xx * t31 * t31));
+    let t138 = fma(p.i5zz * t33, t36, fma(p.i5yy * t32, t35, p.i5xx * t31 * t34));
+    let t139 = fma(p.i5zz * t33, t39, fma(p.i5yy * t32, t38, p.i5xx * t31 * t37));
+    let t140 = fma(p.i5zz * t36, t36, fma(p.i5yy * t35, t35, p.i5xx * t34 * t34));
+    let t141 = fma(p.i5zz * t36, t39, fma(p.i5yy * t35, t38, p.i5xx * t34 * t37));
+    let t142 = fma(p.i5zz * t39, t39, fma(p.i5yy * t38, t38, p.i5xx * t37 * t37));
+    let t143 = p.m5 * t25;
+    let t144 = p.m5 * t28;
+    let t145 = p.d3 * p.m5;
+    let t146 = p.m5 * fma(t28, t28, fma(t25, t25, t106));
+    let t147 = fma(-t25, t143, t137) + t146;
+    let t148 = fma(-t28, t143, t138);
+    let t149 = fma(-p.d3, t143, t139);
+    let t150 = fma(-t28, t144, t140 + t146);
+    let t151 = fma(-p.d3, t144, t141);
+    let t152 = fma(-p.d3, t145, t142 + t146);
+    let t153 = fma(-t28, t127, fma(p.d3, t126, t128));
+    let t154 = fma(-p.d3, t125, fma(t25, t127, t129));
+    let t155 = fma(-t25, t126, fma(t28, t125, t130));
+    let t156 = t126 * t139;
+    let t157 = t127 * t138;
+    let t158 = t125 * t141;
+    let t159 = p.m5 * t153;
+    let t160 = p.m5 * t154;
+    let t161 = p.m5 * t155;
+    let t162 = p.m5 * fma(p.d3, t155, fma(t28, t154, t25 * t153));
+    let t163 = fma(-p.d3, t36, t28 * t39);
+    let t164 = fma(-t25, t39, p.d3 * t33);
+    let t165 = fma(-t28, t33, t25 * t36);
+    let t166 = fma(dq6, t33, t125);
+    let t167 = fma(dq6, t36, t126);
+    let t168 = fma(dq6, t39, t127);
+    let t169 = fma(dq6, t163, t128);
+    let t170 = fma(dq6, t164, t129);
+    let t171 = fma(dq6, t165, t130);
+    let t172 = fma(-t36, t168, t39 * t167);
+    let t173 = fma(-t39, t166, t33 * t168);
+    let t174 = fma(-t33, t167, t36 * t166);
+    let t175 = fma(-t36, t171, fma(t39, t170, fma(-t164, t168, t165 * t167)));
+    let t176 = fma(-t39, t169, fma(t33, t171, fma(-t165, t166, t163 * t168)));
+    let t177 = fma(-t33, t170, fma(t36, t169, fma(-t163, t167, t164 * t166)));
+    let t178 = fma(p.r6z, t33, t25);
+    let t179 = fma(p.r6z, t36, t28);
+    let t180 = fma(p.r6z, t39, p.d3);
+    let t181 = fma(p.i6zz * t33, t33, fma(p.i6yy * t41, t41, p.i6xx * t40 * t40));
+    let t182 = fma(p.i6zz * t33, t36, fma(p.i6yy * t41, t43, p.i6xx * t40 * t42));
+    let t183 = fma(p.i6zz * t33, t39, fma(p.i6yy * t41, t45, p.i6xx * t40 * t44));
+    let t184 = fma(p.i6zz * t36, t36, fma(p.i6yy * t43, t43, p.i6xx * t42 * t42));
+    let t185 = fma(p.i6zz * t36, t39, fma(p.i6yy * t43, t45, p.i6xx * t42 * t44));
+    let t186 = fma(p.i6zz * t39, t39, fma(p.i6yy * t45, t45, p.i6xx * t44 * t44));
+    let t187 = p.m6 * t178;
+    let t188 = p.m6 * t179;
+    let t189 = p.m6 * t180;
+    let t190 = p.m6 * fma(t180, t180, fma(t179, t179, t178 * t178));
+    let t191 = fma(-t178, t187, t181) + t190;
+    let t192 = fma(-t179, t187, t182);
+    let t193 = fma(-t180, t187, t183);
+    let t194 = fma(-t179, t188, t184 + t190);
+    let t195 = fma(-t180, t188, t185);
+    let t196 = fma(-t180, t189, t186 + t190);
+    let t197 = fma(-t168, t179, fma(t167, t180, t169));
+    let t198 = fma(-t166, t180, fma(t168, t178, t170));
+    let t199 = fma(-t167, t178, fma(t166, t179, t171));
+    let t200 = t167 * t183;
+    let t201 = t168 * t182;
+    let t202 = t166 * t185;
+    let t203 = p.m6 * t197;
+    let t204 = p.m6 * t198;
+    let t205 = p.m6 * t199;
+    let t206 = p.m6 * fma(t180, t199, fma(t179, t198, t178 * t197));
+    let t207 = fma(-2.0 * t178, t203, fma(2.0, t206, fma(-2.0, t201, 2.0 * t200)));
+    let t0_f = fma(-t168, t184, fma(t167, t185, fma(-t166, t183, t168 * t181)));
+    let t208 = fma(-t178, t204, fma(-t179, t203, t0_f));
+    let t1_f = fma(-t168, t185, fma(t167, t186, fma(-t167, t181, t166 * t182)));
+    let t209 = fma(-t178, t205, fma(-t180, t203, t1_f));
+    let t210 = fma(-2.0 * t179, t204, fma(2.0, t206, fma(-2.0, t202, 2.0 * t201)));
+    let t2_f = fma(-t166, t186, fma(t168, t183, fma(-t167, t182, t166 * t184)));
+    let t211 = fma(-t179, t205, fma(-t180, t204, t2_f));
+    let t212 = fma(-2.0 * t180, t205, fma(2.0, t206, fma(-2.0, t200, 2.0 * t202)));
+    let t3_f = fma(t171, t188, fma(t168, t193, fma(t167, t192, t166 * t191)));
+    let t213 = fma(-t170, t189, t3_f);
+    let t4_f = fma(t169, t189, fma(t168, t195, fma(t167, t194, t166 * t192)));
+    let t214 = fma(-t171, t187, t4_f);
+    let t5_f = fma(t170, t187, fma(t168, t196, fma(t167, t195, t166 * t193)));
+    let t215 = fma(-t169, t188, t5_f);
+    let t216 = fma(t167, t189, fma(-t168, t188, p.m6 * t169));
+    let t217 = fma(t168, t187, fma(-t166, t189, p.m6 * t170));
+    let t218 = fma(t166, t188, fma(-t167, t187, p.m6 * t171));
+    let t6_f = fma(t165, t188, fma(t39, t193, fma(t36, t192, t33 * t191)));
+    let t219 = fma(-t164, t189, t6_f);
+    let t7_f = fma(t163, t189, fma(t39, t195, fma(t36, t194, t33 * t192)));
+    let t220 = fma(-t165, t187, t7_f);
+    let t8_f = fma(t164, t187, fma(t39, t196, fma(t36, t195, t33 * t193)));
+    let t221 = fma(-t163, t188, t8_f);
+    let t222 = fma(t36, t189, fma(-t39, t188, p.m6 * t163));
+    let t223 = fma(t39, t187, fma(-t33, t189, p.m6 * t164));
+    let t224 = fma(t33, t188, fma(-t36, t187, p.m6 * t165));
+    let t225 = t33 * t207;
+    let t226 = t36 * t208;
+    let t227 = t39 * t209;
+    let t228 = t33 * t208;
+    let t229 = t36 * t210;
+    let t230 = t39 * t211;
+    let t231 = t33 * t209;
+    let t232 = t36 * t211;
+    let t233 = t39 * t212;
+    let t234 = t165 * t204;
+    let t235 = t164 * t205;
+    let t236 = t163 * t205;
+    let t237 = t165 * t203;
+    let t238 = t164 * t203;
+    let t239 = t163 * t204;
+    let t240 = t39 * t204;
+    let t241 = t36 * t205;
+    let t242 = t33 * t205;
+    let t243 = t39 * t203;
+    let t244 = t36 * t203;
+    let t245 = t33 * t204;
+    let t246 = t36 * t215;
+    let t247 = t39 * t214;
+    let t248 = t39 * t213;
+    let t249 = t33 * t215;
+    let t250 = t33 * t214;
+    let t251 = t36 * t213;
+    let t252 = t164 * t218;
+    let t253 = t165 * t217;
+    let t254 = t165 * t216;
+    let t255 = t163 * t218;
+    let t256 = t163 * t217;
+    let t257 = t164 * t216;
+    let t258 = t36 * t218;
+    let t259 = t39 * t217;
+    let t260 = t39 * t216;
+    let t261 = t33 * t218;
+    let t262 = t33 * t217;
+    let t263 = t36 * t216;
+    let t9_f = fma(t177, t188, fma(t174, t193, fma(t173, t192, t172 * t191)));
+    let t10_f = fma(0.5, t226, fma(0.5, t225, fma(-t176, t189, t9_f)));
+    let t11_f = fma(-0.5, t235, fma(0.5, t234, fma(0.5, t227, t10_f)));
+    let t12_f = fma(0.5, t252, fma(-0.5, t247, fma(0.5, t246, t11_f)));
+    let t264 = fma(-0.5, t253, t12_f);
+    let t13_f = fma(t175, t189, fma(t174, t195, fma(t173, t194, t172 * t192)));
+    let t14_f = fma(0.5, t229, fma(0.5, t228, fma(-t177, t187, t13_f)));
+    let t15_f = fma(-0.5, t237, fma(0.5, t236, fma(0.5, t230, t14_f)));
+    let t16_f = fma(0.5, t254, fma(-0.5, t249, fma(0.5, t248, t15_f)));
+    let t265 = fma(-0.5, t255, t16_f);
+    let t17_f = fma(t176, t187, fma(t174, t196, fma(t173, t195, t172 * t193)));
+    let t18_f = fma(0.5, t232, fma(0.5, t231, fma(-t175, t188, t17_f)));
+    let t19_f = fma(-0.5, t239, fma(0.5, t238, fma(0.5, t233, t18_f)));
+    let t20_f = fma(0.5, t256, fma(-0.5, t251, fma(0.5, t250, t19_f)));
+    let t266 = fma(-0.5, t257, t20_f);
+    let t21_f = fma(-0.5, t240, fma(t173, t189, fma(-t174, t188, p.m6 * t175)));
+    let t267 = fma(-0.5, t259, fma(0.5, t258, fma(0.5, t241, t21_f)));
+    let t22_f = fma(-0.5, t242, fma(t174, t187, fma(-t172, t189, p.m6 * t176)));
+    let t268 = fma(-0.5, t261, fma(0.5, t260, fma(0.5, t243, t22_f)));
+    let t23_f = fma(-0.5, t244, fma(t172, t188, fma(-t173, t187, p.m6 * t177)));
+    let t269 = fma(-0.5, t263, fma(0.5, t262, fma(0.5, t245, t23_f)));
+    let t24_f = fma(0.5, t234, fma(0.5, t227, fma(0.5, t226, 0.5 * t225)));
+    let t25_f = fma(0.5, t247, fma(-0.5, t246, fma(-0.5, t235, t24_f)));
+    let t270 = fma(0.5, t253, fma(-0.5, t252, t25_f));
+    let t26_f = fma(0.5, t236, fma(0.5, t230, fma(0.5, t229, 0.5 * t228)));
+    let t27_f = fma(0.5, t249, fma(-0.5, t248, fma(-0.5, t237, t26_f)));
+    let t271 = fma(0.5, t255, fma(-0.5, t254, t27_f));
+    let t28_f = fma(0.5, t238, fma(0.5, t233, fma(0.5, t232, 0.5 * t231)));
+    let t29_f = fma(0.5, t251, fma(-0.5, t250, fma(-0.5, t239, t28_f)));
+    let t272 = fma(0.5, t257, fma(-0.5, t256, t29_f));
+    let t273 = fma(0.5, t259, fma(-0.5, t258, fma(-0.5, t240, 0.5 * t241)));
+    let t274 = fma(0.5, t261, fma(-0.5, t260, fma(-0.5, t242, 0.5 * t243)));
+    let t275 = fma(0.5, t263, fma(-0.5, t262, fma(-0.5, t244, 0.5 * t245)));
+    let t276 = p.m5 + p.m6;
+    let t277 = t143 + t187;
+    let t278 = t144 + t188;
+    let t279 = t145 + t189;
+    let t280 = t147 + t191;
+    let t281 = t148 + t192;
+    let t282 = t149 + t193;
+    let t283 = t150 + t194;
+    let t284 = t151 + t195;
+    let t285 = t152 + t196;
+    let t286 = t159 + t203;
+    let t287 = t160 + t204;
+    let t288 = t161 + t205;
+    let t30_f = fma(-t127, t140, fma(t126, t141, fma(-t125, t139, t127 * t137)));
+    let t289 = fma(-t25, t160, fma(-t28, t159, t30_f)) + t208;
+    let t31_f = fma(-t127, t141, fma(t126, t142, fma(-t126, t137, t125 * t138)));
+    let t290 = fma(-t25, t161, fma(-p.d3, t159, t31_f)) + t209;
+    let t291 = fma(-2.0 * t28, t160, fma(2.0, t162, fma(-2.0, t158, 2.0 * t157))) + t210;
+    let t32_f = fma(-t125, t142, fma(t127, t139, fma(-t126, t138, t125 * t140)));
+    let t292 = fma(-t28, t161, fma(-p.d3, t160, t32_f)) + t211;
+    let t293 = fma(-2.0 * p.d3, t161, fma(2.0, t162, fma(-2.0, t156, 2.0 * t158)))
+        + t212;
+    let t33_f = fma(t130, t144, fma(t127, t149, fma(t126, t148, t125 * t147)));
+    let t294 = fma(-t129, t145, t33_f) + t213;
+    let t34_f = fma(t128, t145, fma(t127, t151, fma(t126, t150, t125 * t148)));
+    let t295 = fma(-t130, t143, t34_f) + t214;
+    let t35_f = fma(t129, t143, fma(t127, t152, fma(t126, t151, t125 * t149)));
+    let t296 = fma(-t128, t144, t35_f) + t215;
+    let t297 = fma(t126, t145, fma(-t127, t144, p.m5 * t128)) + t216;
+    let t298 = fma(t127, t143, fma(-t125, t145, p.m5 * t129)) + t217;
+    let t299 = fma(t125, t144, fma(-t126, t143, p.m5 * t130)) + t218;
+    let t36_f = fma(t124, t278, fma(t30, t282, fma(t27, t281, t24 * t280)));
+    let t300 = fma(-t123, t279, t36_f);
+    let t301 = fma(t27, t279, fma(-t30, t278, t122 * t276));
+    let t302 = fma(t30, t277, fma(-t24, t279, t123 * t276));
+    let t303 = fma(t24, t278, fma(-t27, t277, t124 * t276));
+    let t304 = t24
+        * (fma(-2.0 * t25, t159, fma(2.0, t162, fma(-2.0, t157, 2.0 * t156))) + t207);
+    let t305 = t27 * t289;
+    let t306 = t30 * t290;
+    let t307 = t24 * t289;
+    let t308 = t27 * t291;
+    let t309 = t30 * t292;
+    let t310 = t24 * t290;
+    let t311 = t27 * t292;
+    let t312 = t30 * t293;
+    let t313 = t124 * t287;
+    let t314 = t123 * t288;
+    let t315 = t122 * t288;
+    let t316 = t124 * t286;
+    let t317 = t123 * t286;
+    let t318 = t122 * t287;
+    let t319 = t30 * t287;
+    let t320 = t27 * t288;
+    let t321 = t24 * t288;
+    let t322 = t30 * t286;
+    let t323 = t27 * t286;
+    let t324 = t24 * t287;
+    let t325 = t27 * t296;
+    let t326 = t30 * t295;
+    let t327 = t30 * t294;
+    let t328 = t24 * t296;
+    let t329 = t24 * t295;
+    let t330 = t27 * t294;
+    let t331 = t123 * t299;
+    let t332 = t124 * t298;
+    let t333 = t124 * t297;
+    let t334 = t122 * t299;
+    let t335 = t122 * t298;
+    let t336 = t123 * t297;
+    let t337 = t27 * t299;
+    let t338 = t30 * t298;
+    let t339 = t30 * t297;
+    let t340 = t24 * t299;
+    let t341 = t24 * t298;
+    let t342 = t27 * t297;
+    let t37_f = fma(t134, t279, fma(t133, t284, fma(t132, t283, t131 * t281)));
+    let t38_f = fma(0.5, t308, fma(0.5, t307, fma(-t136, t277, t37_f)));
+    let t39_f = fma(-0.5, t316, fma(0.5, t315, fma(0.5, t309, t38_f)));
+    let t40_f = fma(0.5, t333, fma(-0.5, t328, fma(0.5, t327, t39_f)));
+    let t343 = fma(-0.5, t334, t40_f);
+    let t41_f = fma(t135, t277, fma(t133, t285, fma(t132, t284, t131 * t282)));
+    let t42_f = fma(0.5, t311, fma(0.5, t310, fma(-t134, t278, t41_f)));
+    let t43_f = fma(-0.5, t318, fma(0.5, t317, fma(0.5, t312, t42_f)));
+    let t44_f = fma(0.5, t335, fma(-0.5, t330, fma(0.5, t329, t43_f)));
+    let t344 = fma(-0.5, t336, t44_f);
+    let t45_f = fma(-0.5, t319, fma(t132, t279, fma(-t133, t278, t134 * t276)));
+    let t345 = fma(-0.5, t338, fma(0.5, t337, fma(0.5, t320, t45_f)));
+    let t46_f = fma(-0.5, t321, fma(t133, t277, fma(-t131, t279, t135 * t276)));
+    let t346 = fma(-0.5, t340, fma(0.5, t339, fma(0.5, t322, t46_f)));
+    let t47_f = fma(0.5, t315, fma(0.5, t309, fma(0.5, t308, 0.5 * t307)));
+    let t48_f = fma(0.5, t328, fma(-0.5, t327, fma(-0.5, t316, t47_f)));
+    let t347 = fma(0.5, t334, fma(-0.5, t333, t48_f));
+    let t49_f = fma(0.5, t317, fma(0.5, t312, fma(0.5, t311, 0.5 * t310)));
+    let t50_f = fma(0.5, t330, fma(-0.5, t329, fma(-0.5, t318, t49_f)));
+    let t348 = fma(0.5, t336, fma(-0.5, t335, t50_f));
+    let t349 = fma(0.5, t338, fma(-0.5, t337, fma(-0.5, t319, 0.5 * t320)));
+    let t350 = fma(0.5, t340, fma(-0.5, t339, fma(-0.5, t321, 0.5 * t322)));
+    let t351 = p.m4 + t276;
+    let t352 = t103 + t277;
+    let t353 = t104 + t278;
+    let t354 = t105 + t279;
+    let t355 = t109 + t281;
+    let t356 = t110 + t282;
+    let t357 = t112 + t284;
+    let t358 = t118 + t286;
+    let t359 = t119 + t287;
+    let t360 = t120 + t288;
+    let t361 = fma(-2.0 * t96, t119, fma(2.0, t121, fma(-2.0, t117, 2.0 * t60 * t98)))
+        + t291;
+    let t51_f = fma(-t84, t102, fma(t60, t99, fma(-t85, t98, t84 * t100)));
+    let t362 = fma(-t96, t120, fma(-p.d3, t119, t51_f)) + t292;
+    let t52_f = fma(t88, t104, fma(t60, t110, fma(t85, t109, t84 * t108)));
+    let t363 = fma(-t87, t105, t52_f) + t294;
+    let t364 = fma(t85, t105, fma(-t60, t104, p.m4 * t86)) + t297;
+    let t365 = fma(t60, t103, fma(-t84, t105, p.m4 * t87)) + t298;
+    let t366 = fma(t84, t104, fma(-t85, t103, p.m4 * t88)) + t299;
+    let t53_f = fma(-t60, t100, fma(t85, t101, fma(-t84, t99, t60 * t97)));
+    let t367 = t18 * (fma(-t95, t119, fma(-t96, t118, t53_f)) + t289);
+    let t368 = t21 * t361;
+    let t54_f = fma(-t60, t101, fma(t85, t102, fma(-t85, t97, t84 * t98)));
+    let t369 = t18 * (fma(-t95, t120, fma(-p.d3, t118, t54_f)) + t290);
+    let t370 = t21 * t362;
+    let t371 = t81 * t360;
+    let t372 = t83 * t358;
+    let t373 = t82 * t358;
+    let t374 = t81 * t359;
+    let t375 = t21 * t360;
+    let t376 = t18 * t360;
+    let t55_f = fma(t87, t103, fma(t60, t113, fma(t85, t112, t84 * t110)));
+    let t377 = t18 * (fma(-t86, t104, t55_f) + t296);
+    let t56_f = fma(t86, t105, fma(t60, t112, fma(t85, t111, t84 * t109)));
+    let t378 = t18 * (fma(-t88, t103, t56_f) + t295);
+    let t379 = t21 * t363;
+    let t380 = t83 * t364;
+    let t381 = t81 * t366;
+    let t382 = t81 * t365;
+    let t383 = t82 * t364;
+    let t384 = t21 * t366;
+    let t385 = t18 * t366;
+    let t57_f = fma(t93, t352, fma(t91, t113 + t285, fma(t90, t357, t89 * t356)));
+    let t58_f = fma(0.5, t370, fma(0.5, t369, fma(-t92, t353, t57_f)));
+    let t59_f = fma(0.5, t378, fma(-0.5, t374, fma(0.5, t373, t58_f)));
+    let t386 = fma(-0.5, t383, fma(0.5, t382, fma(-0.5, t379, t59_f)));
+    let t60_f = fma(-0.5, t374, fma(0.5, t373, fma(0.5, t370, 0.5 * t369)));
+    let t61_f = fma(-0.5, t382, fma(0.5, t379, fma(-0.5, t378, t60_f)));
+    let t387 = fma(0.5, t383, t61_f);
+    let t388 = p.m3 + t351;
+    let t389 = t70 + t352;
+    let t390 = t71 + t353;
+    let t391 = t72 + t354;
+    let t392 = t73 + t355;
+    let t393 = t74 + t356;
+    let t394 = fma(p.m3, t75, t358);
+    let t395 = t78 + t359;
+    let t396 = fma(-t67, t79, fma(-t68, t78, -dq1 * t69)) + t362;
+    let t397 = fma(-2.0 * t68, t79, 2.0 * t80)
+        + (fma(-2.0 * p.d3, t120, fma(2.0, t121, fma(-2.0 * t85, t99, 2.0 * t117)))
+            + t293);
+    let t398 = fma(-t62, t72, fma(t60, t74, dq1 * t73)) + t363;
+    let t399 = fma(dq1, t72, fma(-t60, t71, p.m3 * t61)) + t364;
+    let t400 = fma(t60, t70, p.m3 * t62) + t365;
+    let t401 = t14 * (t79 + t360);
+    let t402 = t59 * t394;
+    let t403 = t14 * t395;
+    let t404 = t14 * (-dq1 * t70 + t366);
+    let t405 = t14 * t400;
+    let t406 = t59 * t399;
+    let t62_f = fma(-0.5, t405, fma(-0.5, t403, fma(0.5, t402, 0.5 * t397)));
+    let t407 = fma(0.5, t406, t62_f);
+    let t408 = fma(-t49, t57, fma(-p.r2z, t56, -dq1 * t50)) + t396;
+    let t409 = fma(dq2, t53, dq1 * t52) + t398;
+    let t410 = dq1 * fma(-t59, t391, t393);
+    let t411 = dq1
+        * fma(-t82, t354, fma(t83, t353, fma(t21, t355, t18 * (t108 + t280))));
+    let t412 = dq1 * t300;
+    let t413 = dq1 * t219;
+    let t63_f = fma(t63, t391, fma(dq1, t392, fma(0.5, t398, 0.5 * t396)));
+    let t64_f = fma(t92, t354, fma(t91, t357, fma(t90, t111 + t283, t89 * t355)));
+    let t65_f = fma(0.5, t368, fma(0.5, t367, fma(-t94, t352, t64_f)));
+    let t66_f = fma(-0.5, t377, fma(-0.5, t372, fma(0.5, t371, t65_f)));
+    let t67_f = fma(
+        fma(-0.5, t381, fma(0.5, t380, t66_f)),
         v[3],
         fma(
-            fma(dq6, t318, fma(dq5, t317, t24_f)),
+            fma(-0.5, t404, fma(0.5, t401, fma(-t65, t389, t63_f))),
             v[2],
             fma(
-                fma(dq6, t315, fma(dq5, t314, t23_f)),
+                fma(dq1, t52 + t392, fma(0.5, t409, 0.5 * t408)),
                 v[1],
-                fma(dq6, t311, t22_f) * v[0],
+                (0.5
+                    * (fma(-2.0 * t49, t56, fma(2.0, t58, 2.0 * dq2 * t50))
+                        + (fma(-2.0 * t67, t78, fma(2.0, t80, 2.0 * t60 * t69)) + t361)))
+                    * v[0],
             ),
         ),
     );
-    let t29_f = fma(
-        dq5,
-        t324,
-        fma(dq4, t323, fma(dq3, t322, dq1 * fma(-0.5, t174, -0.5 * t173))),
-    );
-    let t30_f = fma(
-        dq3 * p.a2,
-        t114 - t178,
-        fma(0.5, t331, fma(dq1, t322, t327 + t330)),
-    );
-    let t31_f = fma(
-        dq4 * t7,
-        fma(t4, t172, -t110),
-        fma(dq3, t326, fma(dq2, t326, dq1 * t323)),
-    );
-    let t32_f = fma(dq4, t333, fma(dq3, t332, fma(dq2, t328, dq1 * t324)));
-    let t33_f = fma(
-        fma(dq5, t333, t31_f) + t335,
+    let t68_f = fma(-t63, t390, fma(t64, t389, fma(dq1, t393, 0.5 * t397)));
+    let t69_f = fma(0.5, t405, fma(-0.5, t403, fma(0.5, t402, t68_f)));
+    let t70_f = fma(
+        t386,
         v[3],
         fma(
-            fma(dq5, t332, t30_f),
+            fma(-0.5, t406, t69_f),
             v[2],
             fma(
-                fma(dq5, t328, fma(0.5 * dq3 * p.a2, t293, t327)) + t330,
+                fma(0.5, fma(-2.0 * p.r2z, t57, 2.0 * t58) + t397, dq1 * (t53 + t393)),
                 v[1],
-                fma(dq6, t325, t29_f) * v[0],
+                fma(-0.5, t409, 0.5 * t408) * v[0],
             ),
         ),
     );
-    let t34_f = fma(
-        dq5,
-        t344,
-        fma(
-            dq4,
-            t343,
-            fma(dq2, t342, dq1 * fma(-0.5, t177, fma(-0.5, t176, fma(-0.5, t175, t179)))),
-        ),
+    let t71_f = fma(
+        t14,
+        fma(-0.5, t395, 0.5 * t400),
+        fma(t64, fma(t59, t388, t389), fma(t63, fma(t14, t388, -t390), t407 + t410)),
     );
-    let t35_f = fma(dq3, t346, fma(dq2, t346, fma(dq1, t343, t335)));
-    let t36_f = fma(dq3, t349, fma(dq2, t348, fma(dq1, t344, t337)));
-    let t37_f = fma(
-        fma(dq5, t350, fma(dq4 * t7, t225, t35_f)),
+    let t72_f = fma(0.5, t375, fma(t90, t354, fma(-t91, t353, t92 * t351)));
+    let t73_f = fma(-0.5, t376, fma(t91, t352, fma(-t89, t354, t93 * t351)));
+    let t74_f = fma(
+        fma(t59, fma(-0.5, t385, t73_f), fma(t14, fma(0.5, t384, t72_f), t386)),
         v[3],
         fma(
-            fma(dq5, t349, t330 + t347),
+            fma(t59, fma(-0.5, t399, 0.5 * t394), t71_f),
             v[2],
             fma(
-                fma(dq5, t348, fma(dq1, t342, fma(-0.5, t331, t330)) + t347),
+                t407 + t410,
                 v[1],
-                fma(dq6, t345, t34_f) * v[0],
+                fma(0.5, t404, fma(0.5, t401, fma(-0.5, t398, 0.5 * t396))) * v[0],
             ),
         ),
     );
-    let t38_f = fma(
-        dq5,
-        t353,
+    let t75_f = fma(-0.5, t372, fma(0.5, t371, fma(0.5, t368, 0.5 * t367)));
+    let t76_f = fma(
+        t65,
+        fma(t18, t353, fma(-t21, t352, t83 * t351)),
         fma(
-            dq3,
-            t352,
-            fma(dq2, t351, dq1 * (fma(-0.5, t190, fma(-0.5, t189, -t187)) - t191)),
+            t64,
+            fma(-t18, t354, t82 * t351),
+            fma(t63, fma(t21, t354, t81 * t351), t387 + t411),
         ),
     );
-    let t39_f = fma(
-        dq5 * t6 * t8 * t9,
-        t59,
-        fma(dq3, t360, fma(dq2, t357, dq1 * t353)) + t361,
+    let t77_f = fma(t136, t278, fma(t133, t282, fma(t132, t281, t131 * t280)));
+    let t78_f = fma(0.5, t305, fma(0.5, t304, fma(-t135, t279, t77_f)));
+    let t79_f = fma(-0.5, t314, fma(0.5, t313, fma(0.5, t306, t78_f)));
+    let t80_f = fma(0.5, t331, fma(-0.5, t326, fma(0.5, t325, t79_f)));
+    let t81_f = fma(-0.5, t323, fma(t131, t278, fma(-t132, t277, t136 * t276)));
+    let t82_f = fma(
+        t82,
+        t346,
+        fma(t81, t345, fma(t21, t343, t18 * fma(-0.5, t332, t80_f))),
     );
-    let t40_f = fma(0.5, t363, fma(dq3, t358, fma(dq2, t358, dq1 * t354)));
-    let t41_f = fma(
-        fma(0.5 * dq6 * t7 * t7, t210, dq5 * t6 * t7 * t50),
-        v[3],
+    let t83_f = fma(t82, t268, fma(t81, t267, fma(t21, t265, t18 * t264)));
+    let t84_f = fma(
         fma(
-            fma(dq5, t360, fma(dq2, t355, fma(dq1, t352, t356 + t359))),
-            v[2],
-            fma(
-                fma(
-                    dq5,
-                    t357,
-                    fma(dq2, fma(-0.5, t186, fma(-0.5, t185, -t182)) - t187, dq1 * t351)
-                        + t356,
-                ) + t359,
-                v[1],
-                fma(dq6, t354, t38_f) * v[0],
-            ),
-        ),
-    );
-    let t42_f = fma(-0.5, t206, fma(-0.5, t205, fma(-0.5, t192, t202)));
-    let t43_f = fma(
-        dq4,
-        t366,
-        fma(dq3, t365, fma(dq2, t364, dq1 * fma(-0.5, t207, t42_f))),
-    );
-    let t44_f = fma(
-        dq3,
-        fma(-0.5, t199, t196) + t295,
-        fma(dq2, t368, fma(dq1, t365, t371)),
-    );
-    let t45_f = fma(dq3, t372, fma(dq2, t369, fma(dq1, t366, -t361)));
-    let t46_f = fma(dq4, t373, fma(dq3, t370, fma(dq2, t370, dq1 * t367)));
-    let t47_f = fma(
-        fma(dq6, t373, t45_f),
-        v[3],
-        fma(
-            fma(dq4, t372, t44_f),
-            v[2],
-            fma(
-                fma(
-                    dq4,
-                    t369,
+            0.5 * dq6 * t7 * t7,
+            fma(-2.0, t47, 2.0 * t46),
+            dq5 * t6 * t7
+                * fma(
+                    p.i6xx,
+                    fma(-t9, t9, 1.0),
                     fma(
-                        dq3,
-                        t368,
-                        fma(
-                            dq2,
-                            fma(-0.5, t294, fma(-0.5, t199, t196)) + t295,
-                            dq1 * t364,
-                        ),
+                        p.i6yy * t9,
+                        t9,
+                        fma(p.m6 * p.r6z, p.r6z, p.i5xx - p.i5zz - p.i6zz),
                     ),
-                ) + t371,
-                v[1],
-                fma(dq6, t367, t43_f) * v[0],
-            ),
+                ),
         ),
-    );
-    let t48_f = fma(
-        dq4,
-        t377,
-        fma(
-            dq3,
-            t376,
-            fma(dq2, t375, dq1 * fma(-0.5, t220, fma(-0.5, t219, -0.5 * t211))),
-        ),
-    );
-    let t49_f = fma(dq3, t382, fma(dq2, t382, fma(-0.5, t363, dq1 * t377)));
-    let t50_f = fma(dq4, t386, fma(dq3, t384, fma(dq2, t384, dq1 * t378)));
-    let t51_f = fma(
-        fma(dq5, t386, t49_f),
         v[3],
         fma(
-            fma(dq1, t376, t380 + t381 + t383 + t385),
+            fma(
+                t59,
+                fma(-0.5, t376, 0.5 * t385),
+                fma(t14, fma(-0.5, t384, 0.5 * t375), t76_f),
+            ),
             v[2],
             fma(
-                fma(dq1, t375, t380) + t381 + t383 + t385,
+                t387 + t411,
                 v[1],
-                fma(dq5, t378, t48_f) * v[0],
+                fma(0.5, t381, fma(-0.5, t380, fma(0.5, t377, t75_f))) * v[0],
             ),
+        ),
+    );
+    let t85_f = fma(t65, t303, fma(t64, t302, fma(t63, t301, t348 + t412)));
+    let t86_f = fma(t122, t279, fma(t30, t284, fma(t27, t283, t24 * t281)));
+    let t87_f = fma(t123, t277, fma(t30, t285, fma(t27, t284, t24 * t282)));
+    let t88_f = fma(0.5, t313, fma(0.5, t306, fma(0.5, t305, 0.5 * t304)));
+    let t89_f = fma(0.5, t326, fma(-0.5, t325, fma(-0.5, t314, t88_f)));
+    let t90_f = fma(
+        t92,
+        t301,
+        fma(t91, fma(-t122, t278, t87_f), fma(t90, fma(-t124, t277, t86_f), t89 * t300)),
+    );
+    let t91_f = fma(
+        t18,
+        fma(0.5, t332, fma(-0.5, t331, t89_f)),
+        fma(t94, t303, fma(t93, t302, t90_f)),
+    );
+    let t92_f = fma(t82, t350, fma(t81, t349, fma(t21, t347, t91_f)));
+    let t93_f = fma(t122, t267, fma(t30, t266, fma(t27, t265, t24 * t264)));
+    let t94_f = fma(
+        fma(t83, fma(0.5, t342, fma(-0.5, t341, fma(-0.5, t323, 0.5 * t324))), t92_f),
+        v[3],
+        fma(
+            fma(t59, t350, fma(t14, t349, t85_f)),
+            v[2],
+            fma(t348 + t412, v[1], t347 * v[0]),
+        ),
+    );
+    let t95_f = fma(t65, t224, fma(t64, t223, fma(t63, t222, t272 + t413)));
+    let t96_f = fma(t92, t222, fma(t91, t221, fma(t90, t220, t89 * t219)));
+    let t97_f = fma(t18, t270, fma(t94, t224, fma(t93, t223, t96_f)));
+    let t98_f = fma(t82, t274, fma(t81, t273, fma(t21, t271, t97_f)));
+    let t99_f = fma(t134, t222, fma(t133, t221, fma(t132, t220, t131 * t219)));
+    let t100_f = fma(t24, t270, fma(t136, t224, fma(t135, t223, t99_f)));
+    let t101_f = fma(t122, t273, fma(t30, t272, fma(t27, t271, t100_f)));
+    let t102_f = fma(
+        fma(t83, t275, t98_f),
+        v[3],
+        fma(
+            fma(t59, t274, fma(t14, t273, t95_f)),
+            v[2],
+            fma(t272 + t413, v[1], t271 * v[0]),
         ),
     );
     [
+        fma(t265, v[5], fma(t343, v[4], t67_f)),
+        fma(t266, v[5], fma(t344, v[4], t70_f)),
         fma(
-            fma(dq5, t321, t27_f),
+            fma(t59, t268, fma(t14, t267, t266)),
+            v[5],
+            fma(fma(t59, t346, fma(t14, t345, t344)), v[4], t74_f),
+        ),
+        fma(
+            fma(t83, t269, t83_f),
             v[5],
             fma(
-                fma(
-                    dq6,
-                    t321,
-                    fma(
-                        dq5,
-                        fma(
-                            p.d3 * p.m6 * p.r6z,
-                            t148,
-                            fma(
-                                t5,
-                                fma(
-                                    t1,
-                                    fma(
-                                        -p.a3 * p.m6 * p.r6z * t3,
-                                        t7,
-                                        -p.d4 * p.m6 * p.r6z * t2 * t7,
-                                    ),
-                                    t0
-                                        * fma(
-                                            -p.m6 * p.r6z * t7,
-                                            t163,
-                                            -p.d4 * p.m6 * p.r6z * t3 * t7,
-                                        ),
-                                ),
-                                t251,
-                            ),
-                        ),
-                        t26_f,
-                    ),
-                ),
+                fma(t83, fma(-0.5, t342, fma(0.5, t341, fma(0.5, t324, t81_f))), t82_f),
                 v[4],
-                t28_f,
+                t84_f,
             ),
         ),
         fma(
-            fma(dq1, t325, t338) + t339 + t340 + t341,
+            fma(t124, t269, fma(t123, t268, t93_f)),
             v[5],
-            fma(
-                fma(
-                    dq5,
-                    fma(
-                        -p.m6 * p.r6z * t4 * t7,
-                        t39,
-                        fma(p.m6 * p.r6z * t6, fma(-p.a2, t2, -p.a3), -t228),
-                    ),
-                    t32_f,
-                ) + t337,
-                v[4],
-                t33_f,
-            ),
+            fma(dq6 * (t47 - t46), v[4], t94_f),
         ),
-        fma(
-            fma(dq1, t345, t338 + t339 + t340 + t341),
-            v[5],
-            fma(
-                fma(
-                    dq5,
-                    fma(-p.d4 * p.m6 * p.r6z * t4, t7, -t227 - t228),
-                    fma(dq4, t350, t36_f),
-                ),
-                v[4],
-                t37_f,
-            ),
-        ),
-        fma(fma(dq5, t362, t40_f), v[5], fma(fma(dq6, t362, t39_f), v[4], t41_f)),
-        fma(fma(dq5, t374, t46_f), v[5], fma(dq6 * t374, v[4], t47_f)),
-        fma(fma(dq5, t208 - t209, t50_f), v[4], t51_f),
+        fma(fma(t124, t275, fma(t123, t274, t101_f)), v[4], t102_f),
     ]
 }
 /// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
@@ -2387,360 +1814,310 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
     let t7 = q5.sin();
     let t8 = q6.cos();
     let t9 = q6.sin();
-    let t10 = t0 * t3;
-    let t11 = t1 * t2;
-    let t12 = t2 * t4 * t6;
-    let t13 = t3 * t7;
-    let t14 = t2 * t4 * t7;
-    let t15 = t3 * t6;
-    let t16 = -t14 - t15;
-    let t17 = t3 * t4 * t6;
-    let t18 = t2 * t7;
-    let t19 = t17 + t18;
-    let t20 = t3 * t4 * t7;
-    let t21 = t2 * t6;
-    let t22 = t21 - t20;
-    let t23 = fma(t0, t22, t1 * t16);
-    let t24 = p.r2y * p.r2y;
-    let t25 = p.a2 * t3;
-    let t26 = p.a3 + p.r3x;
-    let t27 = p.r3z * p.r3z;
-    let t28 = p.d3 * t5;
-    let t29 = p.a3 * t4;
-    let t30 = p.i6xx * t9 * t9;
-    let t31 = t9 * t9;
-    let t32 = p.a3 * p.m6 * p.r6z * t7;
-    let t33 = p.m6 * p.r6z * p.r6z;
-    let t34 = p.i6yy * t9 * t9;
-    let t35 = 1.0 - t31;
-    let t36 = p.i6xx * t35;
-    let t37 = p.i5xx - p.i5zz - p.i6zz + t33 + t34 + t36;
-    let t38 = t7 * t37;
-    let t39 = t7 * t7 * t37;
-    let t40 = fma(2.0, t31, -1.0);
-    let t41 = p.i6xx * t40;
-    let t42 = fma(-2.0, t31, 1.0);
-    let t43 = p.i6yy * t42;
-    let t44 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t41 + t43;
-    let t45 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t39 + t41 + t43;
+    let t10 = t0;
+    let t11 = -t1;
+    let t12 = p.a2 * t0;
+    let t13 = t1;
+    let t14 = p.a2 * t1;
+    let t15 = t2 * t10;
+    let t16 = t3 * t10;
+    let t17 = fma(t3, t11, t15);
+    let t18 = fma(t2, t11, -t16);
+    let t19 = fma(p.a3 * t3, t11, fma(p.a3 * t2, t10, t12));
+    let t20 = fma(t2, t13, t16);
+    let t21 = fma(-t3, t13, t15);
+    let t22 = fma(p.a3 * t3, t10, fma(p.a3 * t2, t13, t14));
+    let t23 = t4 * t17;
+    let t24 = t5 * t17;
+    let t25 = fma(p.d4, t18, t19);
+    let t26 = t4 * t20;
+    let t27 = t5 * t20;
+    let t28 = fma(p.d4, t21, t22);
+    let t29 = -t5;
+    let t30 = t4;
+    let t31 = fma(t7, t18, t6 * t23);
+    let t32 = -t24;
+    let t33 = fma(-t7, t23, t6 * t18);
+    let t34 = fma(t7, t21, t6 * t26);
+    let t35 = -t27;
+    let t36 = fma(-t7, t26, t6 * t21);
+    let t37 = t6 * t29;
+    let t38 = -t30;
+    let t39 = -t7 * t29;
+    let t40 = fma(t9, t32, t8 * t31);
+    let t41 = fma(-t9, t31, t8 * t32);
+    let t42 = fma(t9, t35, t8 * t34);
+    let t43 = fma(-t9, t34, t8 * t35);
+    let t44 = fma(t9, t38, t8 * t37);
+    let t45 = fma(-t9, t37, t8 * t38);
     let t46 = p.i6yy - p.i6xx;
-    let t47 = t5 * fma(2.0 * t4 * t6 * t8 * t9, t46, t5 * t45);
-    let t48 = p.i6xx * (t31 - 1.0);
-    let t49 = p.i5zz - p.i5xx + p.i6zz - t33 - t34 + t48;
-    let t50 = t7 * t49;
-    let t51 = p.a3 * p.m6 * p.r6z * t4;
-    let t52 = t7 * (t50 + t51);
-    let t53 = -p.m3 - p.m4 - p.m5 - p.m6;
-    let t54 = p.a3 * t53;
-    let t55 = p.m3 * p.r3x;
-    let t56 = p.a3 * fma(-2.0, t55, t54);
-    let t57 = p.m4 + p.m5 + p.m6;
-    let t58 = p.d4 * t57;
-    let t59 = p.m4 * p.r4y;
-    let t60 = p.m6 * p.r6z * t6;
-    let t61 = p.d4 * fma(2.0, t60, fma(2.0, t59, t58));
-    let t62 = p.r3x * p.r3x;
-    let t63 = p.m3 * (t27 - t62);
-    let t64 = p.m4 * p.r4y * p.r4y;
-    let t65 = fma(
-        2.0,
-        t52,
-        p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t33 + t34 + t36
-            + t47,
-    ) + t56 + t61 + t63 + t64;
-    let t66 = t6 * t49;
-    let t67 = p.d4 * p.m6 * p.r6z;
-    let t68 = t66 - t67;
-    let t69 = p.i6xx - p.i6yy;
-    let t70 = p.m3 * p.r3z;
-    let t71 = t58 + t59 + t60 + t70;
-    let t72 = p.m3 * p.r3x * p.r3z;
-    let t73 = fma(p.a3, t71, t7 * fma(t5 * t8 * t9, t69, t4 * t68)) + t72;
-    let t74 = p.m6 * p.r6z * t4 * t7;
-    let t75 = t54 - t55 + t74;
-    let t76 = t5
-        * fma(
-            2.0 * t4 * t6 * t8 * t9,
-            t69,
-            t5
-                * fma(
-                    p.i6yy,
-                    t40,
-                    fma(
-                        p.i6xx,
-                        t42,
-                        fma(t7 * t7, t49, p.i4xx - p.i4zz + p.i5xx - p.i5yy),
-                    ),
-                ),
-        );
-    let t77 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
-    let t78 = p.d4 * (-p.m4 - p.m5 - p.m6);
-    let t79 = t2 * t75;
-    let t80 = p.m2 * p.r2x;
-    let t81 = p.r2x * p.r2x;
-    let t82 = fma(t6, t37, t67);
-    let t83 = fma(t5 * t8 * t9, t46, t4 * t82);
-    let t84 = t7 * t83;
-    let t85 = t78 - t59 - t60 - t70;
-    let t86 = t2 * t85;
-    let t87 = p.a3 * t85;
-    let t88 = t2 * (t55 - t74 + t77);
-    let t89 = p.a2 * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6);
-    let t90 = p.m6 * p.r6z * (t28 - t29);
-    let t91 = t5 * t6 * t8 * t9 * t69;
-    let t92 = fma(
-        p.m3 * p.r3y,
-        t26,
-        fma(p.d3, t75, fma(t5, fma(2.0, t91, fma(t4, t45, -t32)), t6 * t8 * t9 * t46)),
+    let t47 = fma(p.r2y, t11, fma(p.r2x, t10, t12));
+    let t48 = fma(p.r2y, t10, fma(p.r2x, t13, t14));
+    let t49 = p.m2 * t48;
+    let t50 = p.m2 * fma(t48, t48, fma(t47, t47, p.r2z * p.r2z));
+    let t51 = -t12;
+    let t52 = fma(p.r3z, t18, fma(p.r3x, t17, t19));
+    let t53 = fma(p.r3z, t21, fma(p.r3x, t20, t22));
+    let t54 = p.d3 - p.r3y;
+    let t55 = p.m3 * t53;
+    let t56 = p.m3 * t54;
+    let t57 = p.m3 * fma(t54, t54, fma(t53, t53, t52 * t52));
+    let t58 = -p.d3 * t21;
+    let t59 = p.d3 * t18;
+    let t60 = fma(-t18, t22, t19 * t21);
+    let t61 = fma(p.r4y, t18, t25);
+    let t62 = fma(p.r4y, t21, t28);
+    let t63 = p.m4 * t61;
+    let t64 = p.m4 * t62;
+    let t65 = p.d3 * p.m4;
+    let t66 = p.d3 * p.d3;
+    let t67 = p.m4 * (fma(t62, t62, t61 * t61) + t66);
+    let t68 = fma(-p.d3, t27, t28 * t30);
+    let t69 = fma(-t25, t30, p.d3 * t24);
+    let t70 = p.m5 * t25;
+    let t71 = p.m5 * t28;
+    let t72 = p.d3 * p.m5;
+    let t73 = p.m5 * fma(t28, t28, fma(t25, t25, t66));
+    let t74 = fma(-p.d3, t36, t28 * t39);
+    let t75 = fma(p.r6z, t33, t25);
+    let t76 = fma(p.r6z, t36, t28);
+    let t77 = fma(p.r6z, t39, p.d3);
+    let t78 = p.m6 * t75;
+    let t79 = p.m6 * t76;
+    let t80 = p.m6 * t77;
+    let t81 = p.m6 * fma(t77, t77, fma(t76, t76, t75 * t75));
+    let t82 = fma(
+        -t76,
+        t78,
+        fma(p.i6zz * t33, t36, fma(p.i6yy * t41, t43, p.i6xx * t40 * t42)),
     );
-    let t93 = p.m3 * p.r3y * p.r3z;
-    let t94 = t4 * t8 * t9 * t46;
-    let t95 = fma(t5, t68, t94);
-    let t96 = fma(
-        t0,
-        fma(-p.m2 * p.r2y, p.r2z, fma(t2, fma(p.d3, t85, fma(t7, t95, t93)), t3 * t92)),
-        t1
-            * fma(
-                -p.m2 * p.r2x,
-                p.r2z,
-                fma(
-                    p.a2,
-                    fma(
-                        -p.m6 * p.r6z * t5,
-                        t7,
-                        fma(p.m3, p.r3y, fma(-p.m2, p.r2z, p.d3 * t53)),
-                    ),
-                    fma(
-                        t3,
-                        fma(p.d3, t71, t7 * fma(t4 * t8 * t9, t69, t5 * t82)) - t93,
-                        t2 * t92,
-                    ),
-                ),
-            ),
+    let t83 = fma(
+        -t77,
+        t78,
+        fma(p.i6zz * t33, t39, fma(p.i6yy * t41, t45, p.i6xx * t40 * t44)),
     );
-    let t97 = fma(-p.a3 * p.m6, p.r6z, t4 * t7 * t37);
-    let t98 = fma(
-        p.m3 * p.r3y,
-        fma(t1, fma(-p.r3z, t3, t2 * t26), t0 * fma(p.r3z, t2, t3 * t26)),
-        fma(
-            t8 * t9,
-            fma(
-                p.i6yy,
-                fma(t0, t14 + t15, t1 * t22),
-                p.i6xx * fma(t1, t20 - t21, t0 * t16),
-            ),
-            fma(
-                p.d3,
-                fma(t1, fma(t3, t71, t79), t0 * fma(t3, t75, t86)),
-                t5
-                    * fma(
-                        2.0 * t5 * t6 * t8 * t9,
-                        fma(p.i6yy, -t10 - t11, p.i6xx * (t10 + t11)),
-                        fma(
-                            t4,
-                            fma(t1 * t2, t44, t0 * t3 * t44),
-                            t7
-                                * fma(
-                                    t1,
-                                    fma(t3, t82, t2 * t97),
-                                    t0 * fma(t3, t97, t2 * t68),
-                                ),
-                        ),
-                    ),
-            ),
-        ),
+    let t84 = fma(
+        -t76,
+        t79,
+        fma(p.i6zz * t36, t36, fma(p.i6yy * t43, t43, p.i6xx * t42 * t42)) + t81,
     );
-    let t99 = fma(
-        t1 * t3,
-        -p.i4yy - p.i5zz - p.i6zz,
-        fma(
-            t0 * t2,
-            p.i4yy + p.i5zz + p.i6zz,
-            t7
-                * fma(
-                    t1,
-                    fma(t3, fma(p.m6 * p.r6z, t29 - t28, t50), t2 * t83),
-                    t0 * fma(-p.a2 * p.m6 * p.r6z, t4, fma(t2, t38 + t90, t3 * t83)),
-                ),
-        ),
+    let t85 = fma(
+        -t77,
+        t79,
+        fma(p.i6zz * t36, t39, fma(p.i6yy * t43, t45, p.i6xx * t42 * t44)),
     );
-    let t100 = p.i6yy * t35;
-    let t101 = fma(p.m6 * p.r6z, fma(p.d4, t6, p.r6z), p.i5yy + t30) + t100;
-    let t102 = t13 - t12;
-    let t103 = fma(
-        p.d3 * p.m6 * p.r6z,
-        fma(t0, t102, t1 * t19),
-        fma(
-            t8 * t9,
-            fma(
-                p.i6yy,
-                fma(t0, t19, t1 * (t12 - t13)),
-                p.i6xx * fma(t1, t102, t0 * (-t17 - t18)),
-            ),
-            t5
-                * fma(
-                    t1,
-                    fma(p.a3 * p.m6 * p.r6z * t3, t6, t2 * t101),
-                    t0 * fma(p.m6 * p.r6z * t6, fma(-p.a3, t2, -p.a2), t3 * t101),
-                ),
-        ),
+    let t86 = fma(
+        -t77,
+        t80,
+        fma(p.i6zz * t39, t39, fma(p.i6yy * t45, t45, p.i6xx * t44 * t44)) + t81,
     );
-    let t104 = t3 * t85;
-    let t105 = p.a3 * (fma(-2.0, t74, 2.0 * t55) + t77);
-    let t106 = p.m3 * (t27 + t62);
-    let t107 = fma(
-        p.a2,
-        t88 + t104,
-        p.i3yy + p.i4zz + p.i5yy + t30 + t33 + t61 + t64 + t76 + t100 + t105 + t106,
-    );
-    let t108 = fma(t5, fma(p.m6 * p.r6z, t25 - p.d4, t66), t94);
-    let t109 = fma(
-        p.m6 * p.r6z * t7,
-        fma(-p.a2, t2, -p.a3),
-        fma(t4, fma(p.m6 * p.r6z, fma(t6, p.d4 - t25, p.r6z), p.i5yy + t30 + t100), t91),
-    );
-    let t110 = fma(t4, t101, t91 - t32);
-    let t111 = p.i6zz * t5 * t7 * v[5];
-    let t0_f = fma(
-        p.d4,
-        fma(-2.0, t60, fma(-2.0, t59, t78)),
-        fma(
-            p.a3,
-            fma(2.0, t55, t77),
-            fma(
-                2.0 * t7,
-                t38 - t51,
-                p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t33 - t34
-                    + t48 - t64 + t76,
-            ),
-        ),
-    );
+    let t0_f = fma(t74, t80, fma(t39, t85, fma(t36, t84, t33 * t82)));
+    let t87 = fma(-fma(-t28, t33, t25 * t36), t78, t0_f);
     let t1_f = fma(
-        p.a2,
-        fma(2.0, t88, 2.0 * t80) + t89,
+        fma(-t25, t39, p.d3 * t33),
+        t78,
+        fma(t39, t86, fma(t36, t85, t33 * t83)),
+    );
+    let t88 = fma(-t74, t79, t1_f);
+    let t89 = p.m5 + p.m6;
+    let t90 = t70 + t78;
+    let t91 = t71 + t79;
+    let t92 = t72 + t80;
+    let t93 = fma(
+        -t28,
+        t70,
+        fma(p.i5zz * t33, t36, fma(p.i5yy * t32, t35, p.i5xx * t31 * t34)),
+    ) + t82;
+    let t94 = fma(
+        -p.d3,
+        t70,
+        fma(p.i5zz * t33, t39, fma(p.i5yy * t32, t38, p.i5xx * t31 * t37)),
+    ) + t83;
+    let t95 = fma(
+        -t28,
+        t71,
+        fma(p.i5zz * t36, t36, fma(p.i5yy * t35, t35, p.i5xx * t34 * t34)) + t73,
+    ) + t84;
+    let t96 = fma(
+        -p.d3,
+        t71,
+        fma(p.i5zz * t36, t39, fma(p.i5yy * t35, t38, p.i5xx * t34 * t37)),
+    ) + t85;
+    let t97 = fma(
+        -p.d3,
+        t72,
+        fma(p.i5zz * t39, t39, fma(p.i5yy * t38, t38, p.i5xx * t37 * t37)) + t73,
+    ) + t86;
+    let t2_f = fma(t68, t92, fma(t30, t96, fma(t27, t95, t24 * t93)));
+    let t98 = fma(-fma(-t24, t28, t25 * t27), t90, t2_f);
+    let t3_f = fma(t69, t90, fma(t30, t97, fma(t27, t96, t24 * t94)));
+    let t99 = fma(-t68, t91, t3_f);
+    let t100 = p.m4 + t89;
+    let t101 = t63 + t90;
+    let t102 = t64 + t91;
+    let t103 = t65 + t92;
+    let t104 = fma(
+        -t62,
+        t63,
+        fma(p.i4zz * t24, t27, fma(p.i4yy * t18, t21, p.i4xx * t23 * t26)),
+    ) + t93;
+    let t105 = fma(
+        -t62,
+        t64,
+        fma(p.i4zz * t27, t27, fma(p.i4yy * t21, t21, p.i4xx * t26 * t26)) + t67,
+    ) + t95;
+    let t106 = fma(-p.d3, t64, fma(p.i4zz * t27, t30, p.i4xx * t26 * t29)) + t96;
+    let t107 = fma(-t60, t101, fma(t58, t103, fma(t21, t105, t18 * t104)));
+    let t108 = fma(
+        -t58,
+        t102,
         fma(
-            t3,
-            fma(2.0 * p.a2, t85, fma(2.0 * t2, t84 - t72 + t87, t3 * t65)),
+            t59,
+            t101,
             fma(
-                t1,
-                fma(
-                    2.0 * t0,
-                    fma(
-                        -p.m2 * p.r2x,
-                        p.r2y,
-                        fma(p.a2, fma(-p.m2, p.r2y, t86), t84 - t72) + t87,
-                    ),
-                    fma(
-                        t1,
-                        fma(
-                            p.m2,
-                            t24 - t81,
-                            fma(
-                                p.a2,
-                                fma(
-                                    -2.0,
-                                    t80,
-                                    fma(p.a2, -p.m2 - p.m3 - p.m4 - p.m5 - p.m6, 2.0 * t79),
-                                ),
-                                fma(
-                                    2.0,
-                                    t52,
-                                    p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx
-                                        - p.i5zz - p.i6zz + t33 + t34 + t36 + t47,
-                                ) + t56 + t61 + t63 + t64,
-                            ),
-                        ),
-                        2.0 * t3
-                            * fma(
-                                t1,
-                                fma(
-                                    p.a2,
-                                    t71,
-                                    fma(2.0 * t2, t73, t3 * fma(p.m3, t62 - t27, t0_f)),
-                                ),
-                                t0 * fma(p.a2, t75, fma(2.0 * t3, t73, t2 * t65)),
-                            ),
-                    ),
-                ),
-                p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz,
+                t21,
+                t106,
+                t18 * (fma(-p.d3, t63, fma(p.i4zz * t24, t30, p.i4xx * t23 * t29)) + t94),
             ),
         ),
     );
-    let t2_f = fma(
-        p.a3 * p.a3,
-        t57,
-        fma(
-            p.m3,
-            fma(
-                p.r3y,
-                p.r3y,
-                fma(p.d3, fma(-2.0, p.r3y, p.d3), fma(p.a3, fma(2.0, p.r3x, p.a3), t62)),
-            ),
-            fma(t7, fma(2.0, t90, t38), t1_f),
-        ),
-    );
-    let t3_f = fma(
-        t99,
-        v[3],
-        fma(
-            t98,
-            v[2],
-            fma(
-                t96,
-                v[1],
-                fma(p.m2, fma(p.r2z, p.r2z, t81), fma(p.d3 * p.d3, t57, t2_f)) * v[0],
-            ),
-        ),
+    let t109 = fma(t21, t103, t58 * t100);
+    let t110 = fma(-t18, t103, t59 * t100);
+    let t111 = p.m3 + t100;
+    let t112 = fma(p.m3, t52, t101);
+    let t113 = t55 + t102;
+    let t114 = -t54 * t55 + t106;
+    let t115 = fma(-t54, t56, p.i3yy + t57)
+        + (fma(-p.d3, t65, fma(p.i4zz * t30, t30, p.i4xx * t29 * t29) + t67) + t97);
+    let t116 = fma(t14, t56 + t103, t114);
+    let t117 = fma(-t14, t113, fma(t51, t112, t115));
+    let t118 = -p.r2z * t49 + t114;
+    let t119 = fma(t51, t110, fma(t14, t109, t108));
+    let t120 = fma(
+        t51,
+        fma(t30, t90, fma(-t24, t92, t69 * t89)),
+        fma(t14, fma(t27, t92, fma(-t30, t91, t68 * t89)), t99),
     );
     let t4_f = fma(
-        t7 * t108,
+        t107,
         v[3],
         fma(
-            t107,
+            t116,
             v[2],
             fma(
-                fma(
-                    p.m2,
-                    t24 + t81,
-                    fma(
-                        p.a2,
-                        fma(2.0, t104, fma(2.0, t88, 2.0 * t80) + t89),
-                        p.i2zz + p.i3yy + p.i4zz + p.i5yy + t30 + t33 + t61 + t64 + t76
-                            + t100,
-                    ) + t105,
-                ) + t106,
+                t118,
                 v[1],
-                t96 * v[0],
+                (p.i1yy
+                    + (fma(-t48, t49, fma(p.i2yy * t10, t10, p.i2xx * t13 * t13) + t50)
+                        + (fma(
+                            -t53,
+                            t55,
+                            fma(p.i3zz * t21, t21, p.i3xx * t20 * t20) + t57,
+                        ) + t105))) * v[0],
             ),
         ),
     );
     let t5_f = fma(
-        p.i3yy + p.i4zz + p.i5yy + t30 + t33 + t61 + t64 + t76 + t100 + t105 + t106,
-        v[2],
-        fma(t107, v[1], fma(t98, v[0], t111)),
+        t108,
+        v[3],
+        fma(
+            t117,
+            v[2],
+            fma(fma(-p.r2z, p.m2 * p.r2z, p.i2zz + t50) + t115, v[1], t118 * v[0]),
+        ),
     );
     let t6_f = fma(
-        p.i4yy + p.i5zz + p.i6zz + t39,
+        t119,
         v[3],
-        fma(t7 * t95, v[2], fma(t7 * t108, v[1], t99 * v[0])),
+        fma(
+            fma(t51, fma(t51, t111, t112), fma(t14, fma(t14, t111, -t113), t117)),
+            v[2],
+            fma(t117, v[1], t116 * v[0]),
+        ),
     );
     let t7_f = fma(
-        t7 * t8 * t9 * t46,
-        v[3],
-        fma(t110, v[2], fma(t109, v[1], t103 * v[0])),
+        t59,
+        t110,
+        fma(
+            t58,
+            t109,
+            fma(
+                t21,
+                t107,
+                t18
+                    * fma(
+                        -t59,
+                        t103,
+                        fma(
+                            t60,
+                            t102,
+                            fma(
+                                t21,
+                                t104,
+                                t18
+                                    * (fma(
+                                        -t61,
+                                        t63,
+                                        fma(
+                                            p.i4zz * t24,
+                                            t24,
+                                            fma(p.i4yy * t18, t18, p.i4xx * t23 * t23),
+                                        ),
+                                    ) + t67
+                                        + (fma(
+                                            -t25,
+                                            t70,
+                                            fma(
+                                                p.i5zz * t33,
+                                                t33,
+                                                fma(p.i5yy * t32, t32, p.i5xx * t31 * t31),
+                                            ),
+                                        ) + t73
+                                            + (fma(
+                                                -t75,
+                                                t78,
+                                                fma(
+                                                    p.i6zz * t33,
+                                                    t33,
+                                                    fma(p.i6yy * t41, t41, p.i6xx * t40 * t40),
+                                                ),
+                                            ) + t81))),
+                            ),
+                        ),
+                    ),
+            ),
+        ),
     );
     let t8_f = fma(
+        fma(t60, fma(t18, t102, fma(-t21, t101, t60 * t100)), t7_f),
+        v[3],
+        fma(t119, v[2], fma(t108, v[1], t107 * v[0])),
+    );
+    let t9_f = fma(
+        t7 * t8 * t9 * t46,
+        v[3],
+        fma(t120, v[2], fma(t99, v[1], t98 * v[0])),
+    );
+    let t10_f = fma(
         p.i6zz * t6,
         v[3],
-        fma(p.i6zz * t5 * t7, v[2], fma(p.i6zz * t5 * t7, v[1], p.i6zz * t23 * v[0])),
+        fma(p.i6zz * t5 * t7, v[2], fma(t88, v[1], t87 * v[0])),
     );
     [
-        fma(p.i6zz * t23, v[5], fma(t103, v[4], t3_f)),
-        fma(t109, v[4], t4_f) + t111,
-        fma(t110, v[4], fma(t7 * t95, v[3], t5_f)),
-        fma(p.i6zz * t6, v[5], fma(t7 * t8 * t9 * t46, v[4], t6_f)),
-        fma(p.i5yy + t30 + t33 + t100, v[4], t7_f),
-        fma(p.i6zz, v[5], t8_f),
+        fma(t87, v[5], fma(t98, v[4], t4_f)),
+        fma(t88, v[5], fma(t99, v[4], t5_f)),
+        fma(p.i6zz * t5 * t7, v[5], fma(t120, v[4], t6_f)),
+        fma(p.i6zz * t6, v[5], fma(t7 * t8 * t9 * t46, v[4], t8_f)),
+        fma(
+            fma(
+                p.i6yy,
+                fma(-t9, t9, 1.0),
+                fma(p.m6 * p.r6z, p.r6z, fma(p.i6xx * t9, t9, p.i5yy)),
+            ),
+            v[4],
+            t9_f,
+        ),
+        fma(p.i6zz, v[5], t10_f),
     ]
 }
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
@@ -2769,1087 +2146,825 @@ pub fn state_matrices(
     let t7 = q5.sin();
     let t8 = q6.cos();
     let t9 = q6.sin();
-    let t10 = t0 * t2;
-    let t11 = t1 * t3;
-    let t12 = t0 * t3;
-    let t13 = t1 * t2;
-    let t14 = t2 * t4 * t6;
-    let t15 = t3 * t7;
-    let t16 = t14 - t15;
-    let t17 = t2 * t4 * t7;
-    let t18 = t3 * t6;
-    let t19 = -t17 - t18;
-    let t20 = t3 * t4 * t6;
-    let t21 = t2 * t7;
-    let t22 = t20 + t21;
-    let t23 = t3 * t4 * t7;
-    let t24 = t2 * t6;
-    let t25 = t24 - t23;
-    let t26 = t0 * t16;
-    let t27 = t1 * t22;
-    let t28 = t0 * t19;
-    let t29 = t1 * t25;
-    let t30 = t0 * t22;
-    let t31 = fma(t1, t16, t30);
-    let t32 = t1 * t19;
-    let t33 = t0 * t25;
-    let t34 = t32 + t33;
-    let t35 = p.r2y * p.r2y;
-    let t36 = p.a2 * t3;
-    let t37 = p.a3 + p.r3x;
-    let t38 = p.r3z * p.r3z;
-    let t39 = p.d3 * t5;
-    let t40 = p.a3 * t4;
-    let t41 = p.d4 - t36;
-    let t42 = p.d3 * t4;
-    let t43 = p.a3 * t5;
-    let t44 = t42 + t43;
-    let t45 = p.i6zz * t5 * t7;
-    let t46 = p.i6xx * t9 * t9;
-    let t47 = t9 * t9;
-    let t48 = p.a3 * p.m6 * p.r6z * t7;
-    let t49 = p.m6 * p.r6z * p.r6z;
-    let t50 = p.i6yy * t9 * t9;
-    let t51 = 1.0 - t47;
-    let t52 = p.i6xx * t51;
-    let t53 = p.i5xx - p.i5zz - p.i6zz + t49 + t50 + t52;
-    let t54 = t7 * t53;
-    let t55 = t7 * t7 * t53;
-    let t56 = fma(2.0, t47, -1.0);
-    let t57 = p.i6xx * t56;
-    let t58 = fma(-2.0, t47, 1.0);
-    let t59 = p.i6yy * t58;
-    let t60 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t57 + t59;
-    let t61 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t55 + t57 + t59;
-    let t62 = t5 * t61;
-    let t63 = p.i6yy - p.i6xx;
-    let t64 = fma(2.0 * t4 * t6 * t8 * t9, t63, t62);
-    let t65 = t5 * t64;
-    let t66 = p.i6xx * (t47 - 1.0);
-    let t67 = p.i5zz - p.i5xx + p.i6zz - t49 - t50 + t66;
-    let t68 = t7 * t67;
-    let t69 = p.a3 * p.m6 * p.r6z * t4;
-    let t70 = t68 + t69;
-    let t71 = t7 * t70;
-    let t72 = -p.m3 - p.m4 - p.m5 - p.m6;
-    let t73 = p.a3 * t72;
-    let t74 = p.m3 * p.r3x;
-    let t75 = p.a3 * fma(-2.0, t74, t73);
-    let t76 = p.m4 + p.m5 + p.m6;
-    let t77 = p.d4 * t76;
-    let t78 = p.m4 * p.r4y;
-    let t79 = p.m6 * p.r6z * t6;
-    let t80 = p.d4 * fma(2.0, t79, fma(2.0, t78, t77));
-    let t81 = p.r3x * p.r3x;
-    let t82 = p.m3 * (t38 - t81);
-    let t83 = p.m4 * p.r4y * p.r4y;
-    let t84 = fma(
-        2.0,
-        t71,
-        p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t49 + t50 + t52
-            + t65,
-    ) + t75 + t80 + t82 + t83;
-    let t85 = t2 * t84;
-    let t86 = t6 * t67;
-    let t87 = p.d4 * p.m6 * p.r6z;
-    let t88 = t86 - t87;
-    let t89 = t4 * t88;
-    let t90 = p.i6xx - p.i6yy;
-    let t91 = t5 * t8 * t9 * t90;
-    let t92 = t89 + t91;
-    let t93 = p.m3 * p.r3z;
-    let t94 = t77 + t78 + t79 + t93;
-    let t95 = p.m3 * p.r3x * p.r3z;
-    let t96 = fma(p.a3, t94, t7 * t92) + t95;
-    let t97 = t3 * t96;
-    let t98 = p.m6 * p.r6z * t4 * t7;
-    let t99 = t73 - t74 + t98;
-    let t100 = fma(p.a2, t99, fma(2.0, t97, t85));
-    let t101 = fma(
-        p.i6yy,
-        t56,
-        fma(p.i6xx, t58, fma(t7 * t7, t67, p.i4xx - p.i4zz + p.i5xx - p.i5yy)),
-    );
-    let t102 = t4 * t6 * t8 * t9 * t90;
-    let t103 = fma(2.0, t102, t5 * t101);
-    let t104 = t5 * t103;
-    let t105 = t54 - t69;
-    let t106 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
-    let t107 = p.d4 * (-p.m4 - p.m5 - p.m6);
-    let t0_f = fma(
-        p.d4,
-        fma(-2.0, t79, fma(-2.0, t78, t107)),
-        fma(
-            p.a3,
-            fma(2.0, t74, t106),
+    let t10 = p.m6 * p.r6z * p.r6z;
+    let t11 = t0;
+    let t12 = -t1;
+    let t13 = p.a2 * t0;
+    let t14 = t1;
+    let t15 = p.a2 * t1;
+    let t16 = t2 * t11;
+    let t17 = t3 * t11;
+    let t18 = fma(t3, t12, t16);
+    let t19 = fma(t2, t12, -t17);
+    let t20 = fma(p.a3 * t3, t12, fma(p.a3 * t2, t11, t13));
+    let t21 = fma(t2, t14, t17);
+    let t22 = fma(-t3, t14, t16);
+    let t23 = fma(p.a3 * t3, t11, fma(p.a3 * t2, t14, t15));
+    let t24 = t4 * t18;
+    let t25 = t5 * t18;
+    let t26 = fma(p.d4, t19, t20);
+    let t27 = t4 * t21;
+    let t28 = t5 * t21;
+    let t29 = fma(p.d4, t22, t23);
+    let t30 = -t5;
+    let t31 = t4;
+    let t32 = fma(t7, t19, t6 * t24);
+    let t33 = -t25;
+    let t34 = fma(-t7, t24, t6 * t19);
+    let t35 = fma(t7, t22, t6 * t27);
+    let t36 = -t28;
+    let t37 = fma(-t7, t27, t6 * t22);
+    let t38 = t6 * t30;
+    let t39 = -t31;
+    let t40 = -t7 * t30;
+    let t41 = fma(t9, t33, t8 * t32);
+    let t42 = fma(-t9, t32, t8 * t33);
+    let t43 = fma(t9, t36, t8 * t35);
+    let t44 = fma(-t9, t35, t8 * t36);
+    let t45 = fma(t9, t39, t8 * t38);
+    let t46 = fma(-t9, t38, t8 * t39);
+    let t47 = fma(-t9, t9, 1.0);
+    let t48 = p.i6yy * t8 * t9;
+    let t49 = p.i6xx * t8 * t9;
+    let t50 = fma(p.r2y, t12, fma(p.r2x, t11, t13));
+    let t51 = fma(p.r2y, t11, fma(p.r2x, t14, t15));
+    let t52 = fma(p.i2yy * t11, t12, p.i2xx * t11 * t14);
+    let t53 = p.m2 * t50;
+    let t54 = p.m2 * t51;
+    let t55 = p.m2 * fma(t51, t51, fma(t50, t50, p.r2z * p.r2z));
+    let t56 = fma(-t51, t53, t52);
+    let t57 = -p.r2z * t53;
+    let t58 = dq2 * t50;
+    let t59 = -dq1 * t50;
+    let t60 = p.m2 * t58;
+    let t61 = p.m2 * t59;
+    let t62 = p.m2 * fma(p.r2z, t59, fma(t51, t58, t50 * fma(-dq2, t51, dq1 * p.r2z)));
+    let t63 = -t13;
+    let t64 = dq2 + dq3;
+    let t65 = dq3 * t15;
+    let t66 = dq3 * t63;
+    let t67 = fma(-t63, t64, t66);
+    let t68 = fma(t15, t64, -t65);
+    let t69 = -dq1 * t15;
+    let t70 = fma(p.r3z, t19, fma(p.r3x, t18, t20));
+    let t71 = fma(p.r3z, t22, fma(p.r3x, t21, t23));
+    let t72 = p.d3 - p.r3y;
+    let t73 = fma(p.i3zz * t19, t22, p.i3xx * t18 * t21);
+    let t74 = p.m3 * t70;
+    let t75 = p.m3 * t71;
+    let t76 = p.m3 * t72;
+    let t77 = p.m3 * fma(t72, t72, fma(t71, t71, t70 * t70));
+    let t78 = fma(-t71, t74, t73);
+    let t79 = -t72 * t74;
+    let t80 = fma(-t64, t71, fma(dq1, t72, t65));
+    let t81 = fma(t64, t70, t66);
+    let t82 = -dq1 * t70;
+    let t83 = p.m3 * t81;
+    let t84 = p.m3 * t82;
+    let t85 = p.m3 * fma(t72, t82, fma(t71, t81, t70 * t80));
+    let t86 = -p.d3 * t22;
+    let t87 = p.d3 * t19;
+    let t88 = fma(-t19, t23, t20 * t22);
+    let t89 = dq4 * t19;
+    let t90 = fma(dq4, t22, dq1);
+    let t91 = fma(dq4, t86, t65);
+    let t92 = fma(dq4, t87, t66);
+    let t93 = dq4 * t88;
+    let t94 = -t22 * t64;
+    let t95 = t19 * t64;
+    let t96 = fma(-t19, t90, t22 * t89);
+    let t97 = fma(-t22, t93, fma(-t64, t87, t88 * t90));
+    let t98 = fma(t19, t93, fma(-t88, t89, t64 * t86));
+    let t99 = fma(-t19, t92, fma(t22, t91, fma(-t86, t90, t87 * t89)));
+    let t100 = fma(p.r4y, t19, t26);
+    let t101 = fma(p.r4y, t22, t29);
+    let t102 = fma(p.i4zz * t25, t25, fma(p.i4yy * t19, t19, p.i4xx * t24 * t24));
+    let t103 = fma(p.i4zz * t25, t28, fma(p.i4yy * t19, t22, p.i4xx * t24 * t27));
+    let t104 = fma(p.i4zz * t25, t31, p.i4xx * t24 * t30);
+    let t105 = fma(p.i4zz * t28, t28, fma(p.i4yy * t22, t22, p.i4xx * t27 * t27));
+    let t106 = fma(p.i4zz * t28, t31, p.i4xx * t27 * t30);
+    let t107 = fma(p.i4zz * t31, t31, p.i4xx * t30 * t30);
+    let t108 = p.m4 * t100;
+    let t109 = p.m4 * t101;
+    let t110 = p.d3 * p.m4;
+    let t111 = p.d3 * p.d3;
+    let t112 = p.m4 * (fma(t101, t101, t100 * t100) + t111);
+    let t113 = fma(-t100, t108, t102) + t112;
+    let t114 = fma(-t101, t108, t103);
+    let t115 = fma(-p.d3, t108, t104);
+    let t116 = fma(-t101, t109, t105 + t112);
+    let t117 = fma(-p.d3, t109, t106);
+    let t118 = fma(-p.d3, t110, t107 + t112);
+    let t119 = fma(-t64, t101, fma(p.d3, t90, t91));
+    let t120 = fma(-p.d3, t89, fma(t64, t100, t92));
+    let t121 = fma(-t90, t100, fma(t89, t101, t93));
+    let t122 = t89 * t106;
+    let t123 = p.m4 * t119;
+    let t124 = p.m4 * t120;
+    let t125 = p.m4 * t121;
+    let t126 = p.m4 * fma(p.d3, t121, fma(t101, t120, t100 * t119));
+    let t127 = fma(-p.d3, t28, t29 * t31);
+    let t128 = fma(-t26, t31, p.d3 * t25);
+    let t129 = fma(-t25, t29, t26 * t28);
+    let t130 = fma(dq5, t25, t89);
+    let t131 = fma(dq5, t28, t90);
+    let t132 = fma(dq5, t31, t64);
+    let t133 = fma(dq5, t127, t91);
+    let t134 = fma(dq5, t128, t92);
+    let t135 = fma(dq5, t129, t93);
+    let t136 = fma(-t28, t132, t31 * t131);
+    let t137 = fma(-t31, t130, t25 * t132);
+    let t138 = fma(-t25, t131, t28 * t130);
+    let t139 = fma(-t28, t135, fma(t31, t134, fma(-t128, t132, t129 * t131)));
+    let t140 = fma(-t31, t133, fma(t25, t135, fma(-t129, t130, t127 * t132)));
+    let t141 = fma(-t25, t134, fma(t28, t133, fma(-t127, t131, t128 * t130)));
+    let t142 = fma(p.i5zz * t34, t34, fma(p.i5yy * t33, t33, p.i5xx * t32 * t32));
+    let t143 = fma(p.i5zz * t34, t37, fma(p.i5yy * t33, t36, p.i5xx * t32 * t35));
+    let t144 = fma(p.i5zz * t34, t40, fma(p.i5yy * t33, t39, p.i5xx * t32 * t38));
+    let t145 = fma(p.i5zz * t37, t37, fma(p.i5yy * t36, t36, p.i5xx * t35 * t35));
+    let t146 = fma(p.i5zz * t37, t40, fma(p.i5yy * t36, t39, p.i5xx * t35 * t38));
+    let t147 = fma(p.i5zz * t40, t40, fma(p.i5yy * t39, t39, p.i5xx * t38 * t38));
+    let t148 = p.m5 * t26;
+    let t149 = p.m5 * t29;
+    let t150 = p.d3 * p.m5;
+    let t151 = p.m5 * fma(t29, t29, fma(t26, t26, t111));
+    let t152 = fma(-t26, t148, t142) + t151;
+    let t153 = fma(-t29, t148, t143);
+    let t154 = fma(-p.d3, t148, t144);
+    let t155 = fma(-t29, t149, t145 + t151);
+    let t156 = fma(-p.d3, t149, t146);
+    let t157 = fma(-p.d3, t150, t147 + t151);
+    let t158 = fma(-t29, t132, fma(p.d3, t131, t133));
+    let t159 = fma(-p.d3, t130, fma(t26, t132, t134));
+    let t160 = fma(-t26, t131, fma(t29, t130, t135));
+    let t161 = t131 * t144;
+    let t162 = t132 * t143;
+    let t163 = t130 * t146;
+    let t164 = p.m5 * t158;
+    let t165 = p.m5 * t159;
+    let t166 = p.m5 * t160;
+    let t167 = p.m5 * fma(p.d3, t160, fma(t29, t159, t26 * t158));
+    let t168 = fma(-p.d3, t37, t29 * t40);
+    let t169 = fma(-t26, t40, p.d3 * t34);
+    let t170 = fma(-t29, t34, t26 * t37);
+    let t171 = fma(dq6, t34, t130);
+    let t172 = fma(dq6, t37, t131);
+    let t173 = fma(dq6, t40, t132);
+    let t174 = fma(dq6, t168, t133);
+    let t175 = fma(dq6, t169, t134);
+    let t176 = fma(dq6, t170, t135);
+    let t177 = fma(-t37, t173, t40 * t172);
+    let t178 = fma(-t40, t171, t34 * t173);
+    let t179 = fma(-t34, t172, t37 * t171);
+    let t180 = fma(-t37, t176, fma(t40, t175, fma(-t169, t173, t170 * t172)));
+    let t181 = fma(-t40, t174, fma(t34, t176, fma(-t170, t171, t168 * t173)));
+    let t182 = fma(-t34, t175, fma(t37, t174, fma(-t168, t172, t169 * t171)));
+    let t183 = fma(p.r6z, t34, t26);
+    let t184 = fma(p.r6z, t37, t29);
+    let t185 = fma(p.r6z, t40, p.d3);
+    let t186 = fma(p.i6zz * t34, t34, fma(p.i6yy * t42, t42, p.i6xx * t41 * t41));
+    let t187 = fma(p.i6zz * t34, t37, fma(p.i6yy * t42, t44, p.i6xx * t41 * t43));
+    let t188 = fma(p.i6zz * t34, t40, fma(p.i6yy * t42, t46, p.i6xx * t41 * t45));
+    let t189 = fma(p.i6zz * t37, t37, fma(p.i6yy * t44, t44, p.i6xx * t43 * t43));
+    let t190 = fma(p.i6zz * t37, t40, fma(p.i6yy * t44, t46, p.i6xx * t43 * t45));
+    let t191 = fma(p.i6zz * t40, t40, fma(p.i6yy * t46, t46, p.i6xx * t45 * t45));
+    let t192 = p.m6 * t183;
+    let t193 = p.m6 * t184;
+    let t194 = p.m6 * t185;
+    let t195 = p.m6 * fma(t185, t185, fma(t184, t184, t183 * t183));
+    let t196 = fma(-t183, t192, t186) + t195;
+    let t197 = fma(-t184, t192, t187);
+    let t198 = fma(-t185, t192, t188);
+    let t199 = fma(-t184, t193, t189 + t195);
+    let t200 = fma(-t185, t193, t190);
+    let t201 = fma(-t185, t194, t191 + t195);
+    let t202 = fma(-t173, t184, fma(t172, t185, t174));
+    let t203 = fma(-t171, t185, fma(t173, t183, t175));
+    let t204 = fma(-t172, t183, fma(t171, t184, t176));
+    let t205 = t172 * t188;
+    let t206 = t173 * t187;
+    let t207 = t171 * t190;
+    let t208 = p.m6 * t202;
+    let t209 = p.m6 * t203;
+    let t210 = p.m6 * t204;
+    let t211 = p.m6 * fma(t185, t204, fma(t184, t203, t183 * t202));
+    let t212 = fma(-2.0 * t183, t208, fma(2.0, t211, fma(-2.0, t206, 2.0 * t205)));
+    let t0_f = fma(-t173, t189, fma(t172, t190, fma(-t171, t188, t173 * t186)));
+    let t213 = fma(-t183, t209, fma(-t184, t208, t0_f));
+    let t1_f = fma(-t173, t190, fma(t172, t191, fma(-t172, t186, t171 * t187)));
+    let t214 = fma(-t183, t210, fma(-t185, t208, t1_f));
+    let t215 = fma(-2.0 * t184, t209, fma(2.0, t211, fma(-2.0, t207, 2.0 * t206)));
+    let t2_f = fma(-t171, t191, fma(t173, t188, fma(-t172, t187, t171 * t189)));
+    let t216 = fma(-t184, t210, fma(-t185, t209, t2_f));
+    let t217 = fma(-2.0 * t185, t210, fma(2.0, t211, fma(-2.0, t205, 2.0 * t207)));
+    let t3_f = fma(t176, t193, fma(t173, t198, fma(t172, t197, t171 * t196)));
+    let t218 = fma(-t175, t194, t3_f);
+    let t4_f = fma(t174, t194, fma(t173, t200, fma(t172, t199, t171 * t197)));
+    let t219 = fma(-t176, t192, t4_f);
+    let t5_f = fma(t175, t192, fma(t173, t201, fma(t172, t200, t171 * t198)));
+    let t220 = fma(-t174, t193, t5_f);
+    let t221 = fma(t172, t194, fma(-t173, t193, p.m6 * t174));
+    let t222 = fma(t173, t192, fma(-t171, t194, p.m6 * t175));
+    let t223 = fma(t171, t193, fma(-t172, t192, p.m6 * t176));
+    let t6_f = fma(t170, t193, fma(t40, t198, fma(t37, t197, t34 * t196)));
+    let t224 = fma(-t169, t194, t6_f);
+    let t7_f = fma(t168, t194, fma(t40, t200, fma(t37, t199, t34 * t197)));
+    let t225 = fma(-t170, t192, t7_f);
+    let t8_f = fma(t169, t192, fma(t40, t201, fma(t37, t200, t34 * t198)));
+    let t226 = fma(-t168, t193, t8_f);
+    let t227 = fma(t37, t194, fma(-t40, t193, p.m6 * t168));
+    let t228 = fma(t40, t192, fma(-t34, t194, p.m6 * t169));
+    let t229 = fma(t34, t193, fma(-t37, t192, p.m6 * t170));
+    let t230 = t34 * t212;
+    let t231 = t37 * t213;
+    let t232 = t40 * t214;
+    let t233 = t34 * t213;
+    let t234 = t37 * t215;
+    let t235 = t40 * t216;
+    let t236 = t34 * t214;
+    let t237 = t37 * t216;
+    let t238 = t40 * t217;
+    let t239 = t170 * t209;
+    let t240 = t169 * t210;
+    let t241 = t168 * t210;
+    let t242 = t170 * t208;
+    let t243 = t169 * t208;
+    let t244 = t168 * t209;
+    let t245 = t40 * t209;
+    let t246 = t37 * t210;
+    let t247 = t34 * t210;
+    let t248 = t40 * t208;
+    let t249 = t37 * t208;
+    let t250 = t34 * t209;
+    let t251 = t37 * t220;
+    let t252 = t40 * t219;
+    let t253 = t40 * t218;
+    let t254 = t34 * t220;
+    let t255 = t34 * t219;
+    let t256 = t37 * t218;
+    let t257 = t169 * t223;
+    let t258 = t170 * t222;
+    let t259 = t170 * t221;
+    let t260 = t168 * t223;
+    let t261 = t168 * t222;
+    let t262 = t169 * t221;
+    let t263 = t37 * t223;
+    let t264 = t40 * t222;
+    let t265 = t40 * t221;
+    let t266 = t34 * t223;
+    let t267 = t34 * t222;
+    let t268 = t37 * t221;
+    let t9_f = fma(t182, t193, fma(t179, t198, fma(t178, t197, t177 * t196)));
+    let t10_f = fma(0.5, t231, fma(0.5, t230, fma(-t181, t194, t9_f)));
+    let t11_f = fma(-0.5, t240, fma(0.5, t239, fma(0.5, t232, t10_f)));
+    let t12_f = fma(0.5, t257, fma(-0.5, t252, fma(0.5, t251, t11_f)));
+    let t269 = fma(-0.5, t258, t12_f);
+    let t13_f = fma(t180, t194, fma(t179, t200, fma(t178, t199, t177 * t197)));
+    let t14_f = fma(0.5, t234, fma(0.5, t233, fma(-t182, t192, t13_f)));
+    let t15_f = fma(-0.5, t242, fma(0.5, t241, fma(0.5, t235, t14_f)));
+    let t16_f = fma(0.5, t259, fma(-0.5, t254, fma(0.5, t253, t15_f)));
+    let t270 = fma(-0.5, t260, t16_f);
+    let t17_f = fma(t181, t192, fma(t179, t201, fma(t178, t200, t177 * t198)));
+    let t18_f = fma(0.5, t237, fma(0.5, t236, fma(-t180, t193, t17_f)));
+    let t19_f = fma(-0.5, t244, fma(0.5, t243, fma(0.5, t238, t18_f)));
+    let t20_f = fma(0.5, t261, fma(-0.5, t256, fma(0.5, t255, t19_f)));
+    let t271 = fma(-0.5, t262, t20_f);
+    let t21_f = fma(-0.5, t245, fma(t178, t194, fma(-t179, t193, p.m6 * t180)));
+    let t272 = fma(-0.5, t264, fma(0.5, t263, fma(0.5, t246, t21_f)));
+    let t22_f = fma(-0.5, t247, fma(t179, t192, fma(-t177, t194, p.m6 * t181)));
+    let t273 = fma(-0.5, t266, fma(0.5, t265, fma(0.5, t248, t22_f)));
+    let t23_f = fma(-0.5, t249, fma(t177, t193, fma(-t178, t192, p.m6 * t182)));
+    let t274 = fma(-0.5, t268, fma(0.5, t267, fma(0.5, t250, t23_f)));
+    let t24_f = fma(0.5, t239, fma(0.5, t232, fma(0.5, t231, 0.5 * t230)));
+    let t25_f = fma(0.5, t252, fma(-0.5, t251, fma(-0.5, t240, t24_f)));
+    let t275 = fma(0.5, t258, fma(-0.5, t257, t25_f));
+    let t26_f = fma(0.5, t241, fma(0.5, t235, fma(0.5, t234, 0.5 * t233)));
+    let t27_f = fma(0.5, t254, fma(-0.5, t253, fma(-0.5, t242, t26_f)));
+    let t276 = fma(0.5, t260, fma(-0.5, t259, t27_f));
+    let t28_f = fma(0.5, t243, fma(0.5, t238, fma(0.5, t237, 0.5 * t236)));
+    let t29_f = fma(0.5, t256, fma(-0.5, t255, fma(-0.5, t244, t28_f)));
+    let t277 = fma(0.5, t262, fma(-0.5, t261, t29_f));
+    let t278 = fma(0.5, t264, fma(-0.5, t263, fma(-0.5, t245, 0.5 * t246)));
+    let t279 = fma(0.5, t266, fma(-0.5, t265, fma(-0.5, t247, 0.5 * t248)));
+    let t280 = fma(0.5, t268, fma(-0.5, t267, fma(-0.5, t249, 0.5 * t250)));
+    let t281 = p.m5 + p.m6;
+    let t282 = t148 + t192;
+    let t283 = t149 + t193;
+    let t284 = t150 + t194;
+    let t285 = t152 + t196;
+    let t286 = t153 + t197;
+    let t287 = t154 + t198;
+    let t288 = t155 + t199;
+    let t289 = t156 + t200;
+    let t290 = t157 + t201;
+    let t291 = t164 + t208;
+    let t292 = t165 + t209;
+    let t293 = t166 + t210;
+    let t30_f = fma(-t132, t145, fma(t131, t146, fma(-t130, t144, t132 * t142)));
+    let t294 = fma(-t26, t165, fma(-t29, t164, t30_f)) + t213;
+    let t31_f = fma(-t132, t146, fma(t131, t147, fma(-t131, t142, t130 * t143)));
+    let t295 = fma(-t26, t166, fma(-p.d3, t164, t31_f)) + t214;
+    let t296 = fma(-2.0 * t29, t165, fma(2.0, t167, fma(-2.0, t163, 2.0 * t162))) + t215;
+    let t32_f = fma(-t130, t147, fma(t132, t144, fma(-t131, t143, t130 * t145)));
+    let t297 = fma(-t29, t166, fma(-p.d3, t165, t32_f)) + t216;
+    let t298 = fma(-2.0 * p.d3, t166, fma(2.0, t167, fma(-2.0, t161, 2.0 * t163)))
+        + t217;
+    let t33_f = fma(t135, t149, fma(t132, t154, fma(t131, t153, t130 * t152)));
+    let t299 = fma(-t134, t150, t33_f) + t218;
+    let t34_f = fma(t133, t150, fma(t132, t156, fma(t131, t155, t130 * t153)));
+    let t300 = fma(-t135, t148, t34_f) + t219;
+    let t35_f = fma(t134, t148, fma(t132, t157, fma(t131, t156, t130 * t154)));
+    let t301 = fma(-t133, t149, t35_f) + t220;
+    let t302 = fma(t131, t150, fma(-t132, t149, p.m5 * t133)) + t221;
+    let t303 = fma(t132, t148, fma(-t130, t150, p.m5 * t134)) + t222;
+    let t304 = fma(t130, t149, fma(-t131, t148, p.m5 * t135)) + t223;
+    let t36_f = fma(t129, t283, fma(t31, t287, fma(t28, t286, t25 * t285)));
+    let t305 = fma(-t128, t284, t36_f);
+    let t37_f = fma(t127, t284, fma(t31, t289, fma(t28, t288, t25 * t286)));
+    let t306 = fma(-t129, t282, t37_f);
+    let t38_f = fma(t128, t282, fma(t31, t290, fma(t28, t289, t25 * t287)));
+    let t307 = fma(-t127, t283, t38_f);
+    let t308 = fma(t28, t284, fma(-t31, t283, t127 * t281));
+    let t309 = fma(t31, t282, fma(-t25, t284, t128 * t281));
+    let t310 = fma(t25, t283, fma(-t28, t282, t129 * t281));
+    let t311 = t25
+        * (fma(-2.0 * t26, t164, fma(2.0, t167, fma(-2.0, t162, 2.0 * t161))) + t212);
+    let t312 = t28 * t294;
+    let t313 = t31 * t295;
+    let t314 = t25 * t294;
+    let t315 = t28 * t296;
+    let t316 = t31 * t297;
+    let t317 = t25 * t295;
+    let t318 = t28 * t297;
+    let t319 = t31 * t298;
+    let t320 = t129 * t292;
+    let t321 = t128 * t293;
+    let t322 = t127 * t293;
+    let t323 = t129 * t291;
+    let t324 = t128 * t291;
+    let t325 = t127 * t292;
+    let t326 = t31 * t292;
+    let t327 = t28 * t293;
+    let t328 = t25 * t293;
+    let t329 = t31 * t291;
+    let t330 = t28 * t291;
+    let t331 = t25 * t292;
+    let t332 = t28 * t301;
+    let t333 = t31 * t300;
+    let t334 = t31 * t299;
+    let t335 = t25 * t301;
+    let t336 = t25 * t300;
+    let t337 = t28 * t299;
+    let t338 = t128 * t304;
+    let t339 = t129 * t303;
+    let t340 = t129 * t302;
+    let t341 = t127 * t304;
+    let t342 = t127 * t303;
+    let t343 = t128 * t302;
+    let t344 = t28 * t304;
+    let t345 = t31 * t303;
+    let t346 = t31 * t302;
+    let t347 = t25 * t304;
+    let t348 = t25 * t303;
+    let t349 = t28 * t302;
+    let t39_f = fma(t139, t284, fma(t138, t289, fma(t137, t288, t136 * t286)));
+    let t40_f = fma(0.5, t315, fma(0.5, t314, fma(-t141, t282, t39_f)));
+    let t41_f = fma(-0.5, t323, fma(0.5, t322, fma(0.5, t316, t40_f)));
+    let t42_f = fma(0.5, t340, fma(-0.5, t335, fma(0.5, t334, t41_f)));
+    let t350 = fma(-0.5, t341, t42_f);
+    let t43_f = fma(t140, t282, fma(t138, t290, fma(t137, t289, t136 * t287)));
+    let t44_f = fma(0.5, t318, fma(0.5, t317, fma(-t139, t283, t43_f)));
+    let t45_f = fma(-0.5, t325, fma(0.5, t324, fma(0.5, t319, t44_f)));
+    let t46_f = fma(0.5, t342, fma(-0.5, t337, fma(0.5, t336, t45_f)));
+    let t351 = fma(-0.5, t343, t46_f);
+    let t47_f = fma(-0.5, t326, fma(t137, t284, fma(-t138, t283, t139 * t281)));
+    let t352 = fma(-0.5, t345, fma(0.5, t344, fma(0.5, t327, t47_f)));
+    let t48_f = fma(-0.5, t328, fma(t138, t282, fma(-t136, t284, t140 * t281)));
+    let t353 = fma(-0.5, t347, fma(0.5, t346, fma(0.5, t329, t48_f)));
+    let t49_f = fma(0.5, t322, fma(0.5, t316, fma(0.5, t315, 0.5 * t314)));
+    let t50_f = fma(0.5, t335, fma(-0.5, t334, fma(-0.5, t323, t49_f)));
+    let t354 = fma(0.5, t341, fma(-0.5, t340, t50_f));
+    let t51_f = fma(0.5, t324, fma(0.5, t319, fma(0.5, t318, 0.5 * t317)));
+    let t52_f = fma(0.5, t337, fma(-0.5, t336, fma(-0.5, t325, t51_f)));
+    let t355 = fma(0.5, t343, fma(-0.5, t342, t52_f));
+    let t356 = fma(0.5, t345, fma(-0.5, t344, fma(-0.5, t326, 0.5 * t327)));
+    let t357 = fma(0.5, t347, fma(-0.5, t346, fma(-0.5, t328, 0.5 * t329)));
+    let t358 = p.m4 + t281;
+    let t359 = t108 + t282;
+    let t360 = t109 + t283;
+    let t361 = t110 + t284;
+    let t362 = t114 + t286;
+    let t363 = t115 + t287;
+    let t364 = t116 + t288;
+    let t365 = t117 + t289;
+    let t366 = t118 + t290;
+    let t367 = t123 + t291;
+    let t368 = t124 + t292;
+    let t369 = t125 + t293;
+    let t370 = fma(-2.0 * t101, t124, fma(2.0, t126, fma(-2.0, t122, 2.0 * t64 * t103)))
+        + t296;
+    let t53_f = fma(-t89, t107, fma(t64, t104, fma(-t90, t103, t89 * t105)));
+    let t371 = fma(-t101, t125, fma(-p.d3, t124, t53_f)) + t297;
+    let t54_f = fma(t93, t109, fma(t64, t115, fma(t90, t114, t89 * t113)));
+    let t372 = fma(-t92, t110, t54_f) + t299;
+    let t373 = fma(t90, t110, fma(-t64, t109, p.m4 * t91)) + t302;
+    let t374 = fma(t64, t108, fma(-t89, t110, p.m4 * t92)) + t303;
+    let t375 = fma(t89, t109, fma(-t90, t108, p.m4 * t93)) + t304;
+    let t376 = fma(-t87, t361, fma(t88, t360, fma(t22, t362, t19 * (t113 + t285))));
+    let t377 = fma(-t88, t359, fma(t86, t361, fma(t22, t364, t19 * t362)));
+    let t378 = fma(-t86, t360, fma(t87, t359, fma(t22, t365, t19 * t363)));
+    let t379 = fma(t22, t361, t86 * t358);
+    let t380 = fma(-t19, t361, t87 * t358);
+    let t381 = fma(t19, t360, fma(-t22, t359, t88 * t358));
+    let t55_f = fma(-t64, t105, fma(t90, t106, fma(-t89, t104, t64 * t102)));
+    let t382 = t19 * (fma(-t100, t124, fma(-t101, t123, t55_f)) + t294);
+    let t383 = t22 * t370;
+    let t56_f = fma(-t64, t106, fma(t90, t107, fma(-t90, t102, t89 * t103)));
+    let t384 = t19 * (fma(-t100, t125, fma(-p.d3, t123, t56_f)) + t295);
+    let t385 = t22 * t371;
+    let t386 = t86 * t369;
+    let t387 = t88 * t367;
+    let t388 = t87 * t367;
+    let t389 = t86 * t368;
+    let t390 = t22 * t369;
+    let t391 = t19 * t369;
+    let t57_f = fma(t92, t108, fma(t64, t118, fma(t90, t117, t89 * t115)));
+    let t392 = t19 * (fma(-t91, t109, t57_f) + t301);
+    let t58_f = fma(t91, t110, fma(t64, t117, fma(t90, t116, t89 * t114)));
+    let t393 = t19 * (fma(-t93, t108, t58_f) + t300);
+    let t394 = t22 * t372;
+    let t395 = t88 * t373;
+    let t396 = t86 * t375;
+    let t397 = t86 * t374;
+    let t398 = t87 * t373;
+    let t399 = t22 * t375;
+    let t400 = t19 * t375;
+    let t59_f = fma(t97, t361, fma(t96, t365, fma(t95, t364, t94 * t362)));
+    let t60_f = fma(0.5, t383, fma(0.5, t382, fma(-t99, t359, t59_f)));
+    let t61_f = fma(-0.5, t392, fma(-0.5, t387, fma(0.5, t386, t60_f)));
+    let t401 = fma(-0.5, t396, fma(0.5, t395, t61_f));
+    let t62_f = fma(t98, t359, fma(t96, t366, fma(t95, t365, t94 * t363)));
+    let t63_f = fma(0.5, t385, fma(0.5, t384, fma(-t97, t360, t62_f)));
+    let t64_f = fma(0.5, t393, fma(-0.5, t389, fma(0.5, t388, t63_f)));
+    let t402 = fma(-0.5, t398, fma(0.5, t397, fma(-0.5, t394, t64_f)));
+    let t65_f = fma(-0.5, t389, fma(0.5, t388, fma(0.5, t385, 0.5 * t384)));
+    let t66_f = fma(-0.5, t397, fma(0.5, t394, fma(-0.5, t393, t65_f)));
+    let t403 = fma(0.5, t398, t66_f);
+    let t404 = p.m3 + t358;
+    let t405 = t74 + t359;
+    let t406 = t75 + t360;
+    let t407 = t76 + t361;
+    let t408 = t78 + t362;
+    let t409 = t79 + t363;
+    let t410 = -t72 * t75 + t365;
+    let t411 = fma(-t72, t76, p.i3yy + t77) + t366;
+    let t412 = fma(p.m3, t80, t367);
+    let t413 = t83 + t368;
+    let t414 = fma(-t71, t84, fma(-t72, t83, -dq1 * t73)) + t371;
+    let t415 = fma(-2.0 * t72, t84, 2.0 * t85)
+        + (fma(-2.0 * p.d3, t125, fma(2.0, t126, fma(-2.0 * t90, t104, 2.0 * t122)))
+            + t298);
+    let t416 = fma(-t66, t76, fma(t64, t79, dq1 * t78)) + t372;
+    let t417 = fma(dq1, t76, fma(-t64, t75, p.m3 * t65)) + t373;
+    let t418 = fma(t64, t74, p.m3 * t66) + t374;
+    let t419 = fma(-t15, t406, fma(t63, t405, t411));
+    let t420 = fma(t15, t404, -t406);
+    let t421 = fma(t63, t404, t405);
+    let t422 = t15 * (t84 + t369);
+    let t423 = t63 * t412;
+    let t424 = t15 * t413;
+    let t425 = t15 * (-dq1 * t74 + t375);
+    let t426 = t15 * t418;
+    let t427 = t63 * t417;
+    let t67_f = fma(t67, t407, fma(dq1, t408, fma(0.5, t416, 0.5 * t414)));
+    let t428 = fma(-0.5, t425, fma(0.5, t422, fma(-t69, t405, t67_f)));
+    let t68_f = fma(-0.5, t426, fma(-0.5, t424, fma(0.5, t423, 0.5 * t415)));
+    let t429 = fma(0.5, t427, t68_f);
+    let t430 = fma(-t51, t61, fma(-p.r2z, t60, -dq1 * t52)) + t414;
+    let t431 = fma(dq2, t57, dq1 * t56) + t416;
+    let t432 = fma(dq1, t56 + t408, fma(0.5, t431, 0.5 * t430));
+    let t433 = p.i1yy
+        + (fma(-t51, t54, fma(p.i2yy * t11, t11, p.i2xx * t14 * t14) + t55)
+            + (fma(-t71, t75, fma(p.i3zz * t22, t22, p.i3xx * t21 * t21) + t77) + t364));
+    let t434 = 0.5
+        * (fma(-2.0 * t51, t60, fma(2.0, t62, 2.0 * dq2 * t52))
+            + (fma(-2.0 * t71, t83, fma(2.0, t85, 2.0 * t64 * t73)) + t370));
+    let t435 = dq1 * fma(-t63, t407, t409);
+    let t436 = dq1 * t376;
+    let t437 = dq1 * t305;
+    let t438 = dq1 * t224;
+    let t439 = 1.0 / t433;
+    let t440 = (-p.r2z * t54 + t410) * t439;
+    let t441 = fma(t15, t407, t410) * t439;
+    let t442 = t377 * t439;
+    let t443 = t306 * t439;
+    let t444 = t225 * t439;
+    let t445 = fma(-t433 * t440, t440, fma(-p.r2z, p.m2 * p.r2z, p.i2zz + t55) + t411);
+    let t446 = 1.0 / t445;
+    let t447 = t446 * fma(-t433 * t440, t441, t419);
+    let t448 = t446 * fma(-t433 * t440, t442, t378);
+    let t449 = t446 * fma(-t433 * t440, t443, t307);
+    let t450 = t446 * fma(-t433 * t440, t444, t226);
+    let t69_f = fma(-t433 * t441, t441, fma(t63, t421, fma(t15, t420, t419)));
+    let t451 = fma(-t445 * t447, t447, t69_f);
+    let t452 = 1.0 / t451;
+    let t70_f = fma(-t433 * t441, t442, fma(t63, t380, fma(t15, t379, t378)));
+    let t453 = t452 * fma(-t445 * t447, t448, t70_f);
+    let t71_f = fma(-t433 * t441, t443, fma(t63, t309, fma(t15, t308, t307)));
+    let t454 = t452 * fma(-t445 * t447, t449, t71_f);
+    let t455 = t452 * fma(-t445 * t447, t450, fma(-t433 * t441, t444, p.i6zz * t5 * t7));
+    let t72_f = fma(t87, t380, fma(t86, t379, fma(t22, t377, t19 * t376)));
+    let t73_f = fma(-t445 * t448, t448, fma(-t433 * t442, t442, fma(t88, t381, t72_f)));
+    let t456 = fma(-t451 * t453, t453, t73_f);
+    let t457 = 1.0 / t456;
+    let t458 = t457
+        * fma(
+            -t451 * t453,
+            t454,
             fma(
-                2.0 * t7,
-                t105,
-                p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t49 - t50
-                    + t66 - t83 + t104,
-            ),
-        ),
-    );
-    let t108 = fma(p.m3, t81 - t38, t0_f);
-    let t109 = t2 * t96;
-    let t110 = fma(p.a2, t94, fma(2.0, t109, t3 * t108));
-    let t111 = fma(t1, t110, t0 * t100);
-    let t112 = t2 * t99;
-    let t113 = p.m2 * p.r2x;
-    let t114 = p.r2x * p.r2x;
-    let t115 = fma(
-        p.m2,
-        t35 - t114,
-        fma(
-            p.a2,
-            fma(-2.0, t113, fma(p.a2, -p.m2 - p.m3 - p.m4 - p.m5 - p.m6, 2.0 * t112)),
-            fma(
-                2.0,
-                t71,
-                p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
-                    - p.i6zz + t49 + t50 + t52 + t65,
-            ) + t75 + t80 + t82 + t83,
-        ),
-    );
-    let t116 = fma(t6, t53, t87);
-    let t117 = t4 * t116;
-    let t118 = t5 * t8 * t9 * t63;
-    let t119 = t117 + t118;
-    let t120 = t7 * t119;
-    let t121 = t107 - t78 - t79 - t93;
-    let t122 = t2 * t121;
-    let t123 = p.a3 * t121;
-    let t124 = fma(
-        -p.m2 * p.r2x,
-        p.r2y,
-        fma(p.a2, fma(-p.m2, p.r2y, t122), t120 - t95) + t123,
-    );
-    let t125 = fma(2.0 * t0, t124, fma(t1, t115, 2.0 * t3 * t111));
-    let t126 = t3 * t84;
-    let t127 = t120 - t95 + t123;
-    let t128 = fma(2.0 * p.a2, t121, fma(2.0 * t2, t127, t126));
-    let t129 = t74 - t98 + t106;
-    let t130 = t2 * t129;
-    let t131 = p.a2 * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6);
-    let t132 = p.m6 * p.r6z * (t39 - t40);
-    let t133 = fma(2.0, t132, t54);
-    let t134 = t4 * t61;
-    let t135 = t5 * t6 * t8 * t9 * t90;
-    let t136 = fma(2.0, t135, t134 - t48);
-    let t137 = fma(p.m3 * p.r3y, t37, fma(p.d3, t99, fma(t5, t136, t6 * t8 * t9 * t63)));
-    let t138 = t2 * t137;
-    let t139 = t5 * t116;
-    let t140 = t4 * t8 * t9 * t90;
-    let t141 = t139 + t140;
-    let t142 = p.m3 * p.r3y * p.r3z;
-    let t143 = fma(p.d3, t94, t7 * t141) - t142;
-    let t144 = fma(
-        -p.m2 * p.r2x,
-        p.r2z,
-        fma(
-            p.a2,
-            fma(-p.m6 * p.r6z * t5, t7, fma(p.m3, p.r3y, fma(-p.m2, p.r2z, p.d3 * t72))),
-            fma(t3, t143, t138),
-        ),
-    );
-    let t145 = t3 * t137;
-    let t146 = t5 * t88;
-    let t147 = t4 * t8 * t9 * t63;
-    let t148 = t146 + t147;
-    let t149 = t7 * t148;
-    let t150 = fma(p.d3, t121, t142 + t149);
-    let t151 = fma(-p.m2 * p.r2y, p.r2z, fma(t2, t150, t145));
-    let t152 = fma(-p.a3 * p.m6, p.r6z, t4 * t7 * t53);
-    let t153 = t3 * t152;
-    let t154 = fma(t2, t88, t153);
-    let t155 = t2 * t152;
-    let t156 = fma(t3, t116, t155);
-    let t157 = fma(t1, t156, t0 * t154);
-    let t158 = fma(t1 * t2, t60, t0 * t3 * t60);
-    let t159 = fma(p.i6yy, -t12 - t13, p.i6xx * (t12 + t13));
-    let t160 = fma(2.0 * t5 * t6 * t8 * t9, t159, fma(t4, t158, t7 * t157));
-    let t161 = t3 * t99;
-    let t162 = t122 + t161;
-    let t163 = fma(t3, t94, t112);
-    let t164 = t23 - t24;
-    let t165 = fma(t1, t164, t28);
-    let t166 = t17 + t18;
-    let t167 = fma(t0, t166, t29);
-    let t168 = fma(p.i6yy, t167, p.i6xx * t165);
-    let t169 = t3 * t37;
-    let t170 = p.r3z * t2;
-    let t171 = t169 + t170;
-    let t172 = fma(-p.r3z, t3, t2 * t37);
-    let t173 = t3 * t119;
-    let t174 = t54 + t132;
-    let t175 = fma(-p.a2 * p.m6 * p.r6z, t4, fma(t2, t174, t173));
-    let t176 = t2 * t119;
-    let t177 = fma(p.m6 * p.r6z, t40 - t39, t68);
-    let t178 = fma(t3, t177, t176);
-    let t179 = fma(t1, t178, t0 * t175);
-    let t180 = p.i4yy + p.i5zz + p.i6zz;
-    let t181 = -p.i4yy - p.i5zz - p.i6zz;
-    let t182 = p.i6yy * t51;
-    let t183 = fma(p.m6 * p.r6z, fma(p.d4, t6, p.r6z), p.i5yy + t46) + t182;
-    let t184 = t3 * t183;
-    let t185 = fma(-p.a3, t2, -p.a2);
-    let t186 = fma(p.m6 * p.r6z * t6, t185, t184);
-    let t187 = fma(p.a3 * p.m6 * p.r6z * t3, t6, t2 * t183);
-    let t188 = fma(t1, t187, t0 * t186);
-    let t189 = -t20 - t21;
-    let t190 = t15 - t14;
-    let t191 = t1 * t190;
-    let t192 = fma(t0, t189, t191);
-    let t193 = fma(p.i6yy, t31, p.i6xx * t192);
-    let t194 = t0 * t190;
-    let t195 = t27 + t194;
-    let t196 = t3 * t121;
-    let t197 = p.a3 * (fma(-2.0, t98, 2.0 * t74) + t106);
-    let t198 = p.m3 * (t38 + t81);
-    let t199 = fma(p.m6 * p.r6z, t36 - p.d4, t86);
-    let t200 = fma(t5, t199, t147);
-    let t201 = fma(p.m6 * p.r6z, fma(t6, t41, p.r6z), p.i5yy + t46 + t182);
-    let t202 = fma(-p.a2, t2, -p.a3);
-    let t203 = t7 * t8 * t9 * t63;
-    let t204 = t0 * t125;
-    let t205 = t1
-        * fma(-2.0 * t1, t124, fma(t0, t115, 2.0 * t3 * fma(-t1, t100, t0 * t110)));
-    let t206 = t1
-        * fma(
-            -2.0 * p.a2 * t0 * t3,
-            t121,
-            fma(
-                -2.0 * p.a2 * t1 * t3,
-                t99,
-                fma(
-                    2.0 * t3,
-                    fma(t1, fma(-2.0, t97, t2 * t108), t0 * fma(2.0, t109, -t126)),
-                    2.0 * t2 * t111,
-                ),
-            ),
-        );
-    let t207 = t2 * t128;
-    let t208 = t3 * fma(-2.0 * t3, t127, t85);
-    let t209 = t3 * t129;
-    let t210 = p.a2 * t3 * t129;
-    let t211 = t4 * t64;
-    let t212 = t5 * fma(-2.0 * t5 * t6 * t8 * t9, t63, t134);
-    let t213 = p.a3 * p.m6 * p.r6z * t5 * t7;
-    let t214 = fma(-2.0, t213, t211 + t212);
-    let t215 = t140 - t146;
-    let t216 = t4 * t103;
-    let t217 = t5 * fma(-2.0, t135, t4 * t101);
-    let t218 = p.a2 * p.m6 * p.r6z * t2 * t5 * t7;
-    let t219 = t147 - t139;
-    let t220 = t1
-        * fma(
-            2.0 * t0 * t7,
-            t219,
-            fma(
-                t1,
-                fma(-2.0, t218, fma(-2.0, t213, t211 + t212)),
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(2.0 * t2 * t7, t215, t3 * (fma(2.0, t213, t216) + t217)),
-                        t0
-                            * fma(
-                                -p.a2 * p.m6 * p.r6z * t5,
-                                t7,
-                                fma(2.0 * t3 * t7, t215, t2 * t214),
-                            ),
-                    ),
-            ),
-        );
-    let t221 = t3 * fma(2.0 * t2 * t7, t219, t3 * t214);
-    let t222 = p.m6 * p.r6z * t7 * t44;
-    let t223 = t6 * t7 * t53;
-    let t224 = t5 * fma(-2.0 * t4 * t7 * t8 * t9, t63, 2.0 * t5 * t6 * t7 * t53);
-    let t225 = t6 * t70;
-    let t226 = t6 * t7 * t67;
-    let t227 = p.d4 * p.m6 * p.r6z * t7;
-    let t228 = fma(-2.0, t227, fma(2.0, t226, fma(2.0, t225, t224)));
-    let t229 = fma(-t4 * t7 * t7, t67, fma(t6, t92, -t48));
-    let t230 = t5 * fma(-2.0 * t4 * t7 * t8 * t9, t90, 2.0 * t5 * t6 * t7 * t67);
-    let t231 = p.a2 * p.m6 * p.r6z * t7;
-    let t232 = p.m6 * p.r6z * t2 * t4 * t6;
-    let t233 = p.a2 * p.m6 * p.r6z * t2 * t4 * t6;
-    let t234 = t6 * t119;
-    let t235 = t4 * t7 * t7 * t53;
-    let t1_f = fma(-2.0, t227, fma(2.0, t226, fma(2.0, t225, t224)));
-    let t236 = t1
-        * fma(
-            2.0 * t0,
-            fma(p.a2 * p.m6 * p.r6z * t2, t7, t48 + t234 - t235),
-            fma(
-                t1,
-                fma(2.0, t233, t1_f),
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(
-                            2.0 * t2,
-                            t229,
-                            t3 * fma(2.0 * t6, t105, fma(2.0, t227, 2.0 * t223) + t230),
-                        ) - t231,
-                        t0
-                            * fma(
-                                p.a2 * p.m6 * p.r6z * t4,
-                                t6,
-                                fma(2.0 * t3, t229, t2 * t228),
-                            ),
-                    ),
-            ),
-        );
-    let t237 = t3 * fma(2.0 * t2, t48 + t234 - t235, fma(t3, t228, 2.0 * t231));
-    let t238 = t6 * t133;
-    let t239 = p.i6yy * t8 * t9;
-    let t240 = p.i6xx * t8 * t9;
-    let t241 = fma(-2.0, t240, 2.0 * t239);
-    let t242 = t7 * t7 * t241;
-    let t243 = fma(-4.0, t239, 4.0 * t240) + t242;
-    let t244 = fma(-2.0, t239, 2.0 * t240);
-    let t245 = t7 * t7 * t244;
-    let t246 = fma(
-        2.0,
-        t245,
-        fma(
-            t5,
-            fma(
-                2.0 * t4 * t6 * t8 * t8,
-                t63,
-                fma(-2.0 * t4 * t6 * t9 * t9, t63, t5 * t243),
-            ),
-            fma(-2.0, t240, 2.0 * t239),
-        ),
-    );
-    let t247 = fma(t5 * t8 * t8, t90, fma(-t5 * t9 * t9, t90, t4 * t6 * t244));
-    let t248 = t5
-        * fma(
-            2.0 * t4 * t6 * t8 * t8,
-            t90,
-            fma(-2.0 * t4 * t6 * t9 * t9, t90, t5 * (fma(-4.0, t240, 4.0 * t239) + t245)),
-        );
-    let t249 = fma(t5 * t8 * t8, t63, fma(-t5 * t9 * t9, t63, t4 * t6 * t241));
-    let t250 = t1
-        * fma(
-            2.0 * t0 * t7,
-            t249,
-            fma(
-                t1,
-                t246,
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(
-                            2.0 * t2 * t7,
-                            t247,
-                            t3 * (fma(2.0, t242, fma(-2.0, t239, 2.0 * t240)) + t248),
-                        ),
-                        t0 * fma(2.0 * t3 * t7, t247, t2 * t246),
-                    ),
-            ),
-        );
-    let t251 = t3 * fma(2.0 * t2 * t7, t249, t3 * t246);
-    let t252 = t1 * fma(t2, t143, -t145);
-    let t253 = t0 * fma(-t3, t150, t138);
-    let t254 = fma(
-        -p.d3 * p.m6 * p.r6z * t5,
-        t7,
-        fma(t5, fma(2.0, t102, -t62), t4 * t136),
-    );
-    let t255 = t1
-        * fma(-p.a2 * p.m6 * p.r6z * t4, t7, fma(t3 * t7, t117 - t91, t2 * t254));
-    let t256 = t89 - t118;
-    let t257 = t0 * fma(t2 * t7, t256, t3 * t254);
-    let t258 = p.a3 * p.m6 * p.r6z * t6;
-    let t259 = t5 * t7 * t8 * t9 * t90;
-    let t260 = fma(
-        p.d3 * p.m6 * p.r6z * t4,
-        t6,
-        fma(t5, fma(-2.0, t259, fma(2.0 * t4 * t6 * t7, t53, -t258)), -t203),
-    );
-    let t261 = p.d3 * p.m6 * p.r6z * t7;
-    let t262 = t1
-        * fma(
-            -p.a2 * p.m6 * p.r6z * t5,
-            t6,
-            fma(t3, fma(-t5 * t7 * t7, t53, t6 * t141) - t261, t2 * t260),
-        );
-    let t263 = t6 * t148;
-    let t264 = t5 * t7 * t7 * t67;
-    let t265 = t0 * fma(t2, t261 + t263 - t264, t3 * t260);
-    let t266 = t5 * t6 * t9 * t9 * t90;
-    let t267 = t5 * t6 * t8 * t8 * t90;
-    let t268 = fma(
-        t5,
-        fma(2.0, t267, fma(-2.0, t266, t4 * t243)),
-        fma(-t6 * t9 * t9, t63, t6 * t8 * t8 * t63),
-    );
-    let t269 = t1
-        * fma(
-            t3 * t7,
-            fma(t4 * t8 * t8, t90, fma(-t4 * t9 * t9, t90, t5 * t6 * t241)),
-            t2 * t268,
-        );
-    let t270 = fma(t4 * t8 * t8, t63, fma(-t4 * t9 * t9, t63, t5 * t6 * t244));
-    let t271 = t7 * t270;
-    let t272 = t0 * fma(t2 * t7, t270, t3 * t268);
-    let t273 = t4 * fma(-t1 * t3, t60, t0 * t2 * t60);
-    let t274 = t5 * t6 * t8 * t9 * fma(p.i6yy, t11 - t10, p.i6xx * (t10 - t11));
-    let t275 = t5 * fma(2.0, t274, fma(t7, fma(-t1, t154, t0 * t156), t273));
-    let t276 = p.d3 * fma(-t1, t162, t0 * t163);
-    let t277 = t0 * t164;
-    let t278 = t1 * t166;
-    let t279 = t8 * t9 * fma(p.i6yy, t33 - t278, p.i6xx * (t277 - t32));
-    let t280 = t0 * t172;
-    let t281 = p.m3 * p.r3y * fma(-t1, t171, t280);
-    let t282 = t8 * t9 * fma(p.i6yy, t34, p.i6xx * (t277 + t278));
-    let t283 = t4 * t160;
-    let t284 = t5
-        * fma(
-            2.0 * t4 * t6 * t8 * t9,
-            t159,
-            fma(-t5, t158, t7 * fma(-t1 * t2 * t5 * t7, t53, -t0 * t3 * t5 * t7 * t53)),
-        );
-    let t285 = p.d3
-        * fma(-p.m6 * p.r6z * t1 * t2 * t5, t7, -p.m6 * p.r6z * t0 * t3 * t5 * t7);
-    let t286 = t0 * t2 * t5 * t7;
-    let t287 = t1 * t3 * t5 * t7;
-    let t288 = t8 * t9 * fma(p.i6yy, t287 - t286, p.i6xx * (t286 - t287));
-    let t289 = t5
-        * fma(
-            -2.0 * t5 * t7 * t8 * t9,
-            t159,
-            fma(
-                t7,
-                fma(
-                    t1,
-                    fma(-t3 * t7, t53, t2 * t4 * t6 * t53),
-                    t0 * fma(-t2 * t7, t67, t3 * t4 * t6 * t53),
-                ),
-                t6 * t157,
-            ),
-        );
-    let t290 = p.m6 * p.r6z * t3 * t7;
-    let t291 = p.d3
-        * fma(
-            t1,
-            t232 - t290,
-            t0 * fma(p.m6 * p.r6z * t3 * t4, t6, p.m6 * p.r6z * t2 * t7),
-        );
-    let t292 = t1 * t189;
-    let t293 = fma(-4.0, t239, 4.0 * t240);
-    let t294 = t5
-        * fma(
-            2.0 * t5 * t6 * t8 * t8,
-            t159,
-            fma(
-                -2.0 * t5 * t6 * t9 * t9,
-                t159,
-                fma(
-                    t4,
-                    fma(t1 * t2, t293, t0 * t3 * t293),
-                    t7
-                        * fma(
-                            t1,
-                            fma(t3 * t6, t241, t2 * t4 * t7 * t241),
-                            t0 * fma(t3 * t4 * t7, t241, t2 * t6 * t244),
-                        ),
-                ),
-            ),
-        );
-    let t295 = t9 * t9 * t168;
-    let t296 = t8 * t8 * t168;
-    let t297 = t7 * fma(-t1, t175, t0 * t178);
-    let t298 = t1 * t2 * t180;
-    let t299 = t0 * t3 * t181;
-    let t300 = t7 * fma(t1, fma(t2, t177, -t173), t0 * fma(-t3, t174, t176));
-    let t301 = t0 * t3 * t180;
-    let t302 = t1 * t2 * t181;
-    let t303 = t6 * t179;
-    let t304 = t7
-        * fma(
-            t1,
-            fma(-t2 * t4 * t7, t53, t3 * t6 * t67),
-            t0 * fma(-t3 * t4 * t7, t53, t2 * t6 * t53),
-        );
-    let t305 = t7
-        * fma(t1, fma(t3 * t7, t244, t2 * t249), t0 * fma(t2 * t7, t241, t3 * t249));
-    let t306 = t0 * t187;
-    let t307 = t5 * fma(-t1, t186, t306);
-    let t308 = t8 * t9 * fma(p.i6yy, t26 - t27, p.i6xx * (t194 - t292));
-    let t309 = p.d3 * p.m6 * p.r6z * (t30 - t191);
-    let t310 = t5 * fma(t1, fma(p.a3 * p.m6 * p.r6z * t2, t6, -t184), t306);
-    let t311 = p.d3 * p.m6 * p.r6z * t31;
-    let t312 = t4 * t188;
-    let t313 = t0 * t3 * t5 * t6;
-    let t314 = t1 * t2 * t5 * t6;
-    let t315 = t8 * t9 * fma(p.i6yy, -t313 - t314, p.i6xx * (t313 + t314));
-    let t316 = p.d3 * p.m6 * p.r6z * fma(-t1 * t3 * t5, t6, t0 * t2 * t5 * t6);
-    let t317 = t5 * fma(t1 * t2, t244, t0 * t3 * t244);
-    let t318 = t9 * t9 * t193;
-    let t319 = t8 * t8 * t193;
-    let t320 = p.i6zz * (t28 - t29);
-    let t321 = p.i6zz * t165;
-    let t322 = p.i6zz * fma(t0 * t3 * t5, t7, t1 * t2 * t5 * t7);
-    let t323 = p.i6zz * t192;
-    let t324 = fma(-2.0, t209, 2.0 * t122);
-    let t325 = p.a2 * fma(-2.0, t232, 2.0 * t290);
-    let t326 = p.a3 * p.m6 * p.r6z * t4 * t6;
-    let t327 = p.a2 * (t290 - t232);
-    let t328 = t6 * t200;
-    let t329 = p.a2 * p.m6 * p.r6z * t3 * t7;
-    let t330 = t5 * t201;
-    let t331 = t4 * t244;
-    let t332 = p.i6zz * t4 * t7;
-    let t333 = p.i6zz * t5 * t6;
-    let t334 = t5 * t183;
-    let t335 = t7 * t9 * t9 * t63;
-    let t336 = t7 * t8 * t8 * t63;
-    let t337 = p.i6zz * t7;
-    let t338 = fma(0.5, t205, 0.5 * t204);
-    let t339 = fma(0.5, t208, fma(0.5, t207, 0.5 * t206)) - t210;
-    let t340 = fma(0.5, t221, fma(0.5, t220, t218)) + t222;
-    let t2_f = fma(0.5, t237, fma(0.5, t236, fma(0.5, t223, -t233)));
-    let t341 = fma(0.5, t238, t2_f);
-    let t342 = fma(0.5, t251, fma(0.5, t250, 0.5 * t242));
-    let t3_f = fma(0.5, t276, fma(0.5, t275, fma(0.5, t253, 0.5 * t252)));
-    let t343 = fma(0.5, t281, fma(0.5, t279, t3_f));
-    let t4_f = fma(-0.5, t298, fma(0.5, t297, fma(0.5, t257, 0.5 * t255)));
-    let t344 = fma(0.5, t299, t4_f);
-    let t5_f = fma(0.5, t308, fma(0.5, t307, fma(0.5, t265, 0.5 * t262)));
-    let t345 = fma(0.5, t309, t5_f);
-    let t346 = fma(0.5, t320, fma(0.5, t272, 0.5 * t269));
-    let t6_f = fma(0.5, t288, fma(0.5, t285, fma(0.5, t284, 0.5 * t283)));
-    let t347 = fma(0.5, t302, fma(-0.5, t301, fma(0.5, t300, t6_f)));
-    let t7_f = fma(
-        0.5,
-        t310,
-        fma(t8 * t9, fma(p.i6yy, t26 + t292, p.i6xx * t195), fma(0.5, t291, 0.5 * t289)),
-    );
-    let t348 = fma(0.5, t311, t7_f);
-    let t349 = fma(0.5, t321, fma(0.5, t296, fma(-0.5, t295, 0.5 * t294)));
-    let t8_f = fma(0.5, t315, fma(0.5, t312, fma(0.5, t304, 0.5 * t303)));
-    let t350 = fma(0.5, t316, t8_f);
-    let t351 = fma(0.5, t322, 0.5 * t305);
-    let t352 = fma(0.5, t323, fma(0.5, t319, fma(-0.5, t318, 0.5 * t317)));
-    let t9_f = fma(-0.5, t276, fma(-0.5, t275, fma(0.5, t253, 0.5 * t252)));
-    let t353 = fma(-0.5, t281, fma(-0.5, t279, t9_f));
-    let t10_f = fma(0.5, t298, fma(-0.5, t297, fma(0.5, t257, 0.5 * t255)));
-    let t354 = fma(-0.5, t299, t10_f);
-    let t11_f = fma(-0.5, t308, fma(-0.5, t307, fma(0.5, t265, 0.5 * t262)));
-    let t355 = fma(-0.5, t309, t11_f);
-    let t356 = fma(-0.5, t320, fma(0.5, t272, 0.5 * t269));
-    let t357 = fma(0.5, t217, fma(0.5, t216, t213)) + t218;
-    let t358 = dq4 * t357;
-    let t359 = fma(0.5, t325, fma(0.5, t230, -t227)) - t326;
-    let t360 = fma(0.5, t248, t240 - t239);
-    let t361 = dq6 * t360;
-    let t362 = dq2 * p.a2 * t324;
-    let t12_f = fma(0.5, t327, fma(-0.5, t233, fma(0.5, t230, -t227)) - t326);
-    let t363 = fma(0.5, t329, t12_f);
-    let t364 = fma(-0.5, t330, fma(0.5, t328, fma(-0.5, t264, 0.5 * t102)));
-    let t365 = fma(0.5, t332, 0.5 * t271);
-    let t366 = dq6 * t365;
-    let t367 = fma(0.5, t333, fma(0.5, t331, fma(-0.5, t266, 0.5 * t267)));
-    let t368 = dq6 * t367;
-    let t369 = dq2 * t360;
-    let t370 = dq3 * t360;
-    let t371 = dq4 * t365;
-    let t372 = dq5 * t367;
-    let t13_f = fma(0.5, t276, fma(-0.5, t253, fma(-0.5, t252, 0.5 * t275)));
-    let t373 = fma(0.5, t281, fma(0.5, t279, t13_f));
-    let t14_f = fma(0.5, t288, fma(0.5, t285, fma(0.5, t284, 0.5 * t283)));
-    let t374 = fma(-0.5, t302, fma(0.5, t301, fma(-0.5, t300, t14_f)));
-    let t375 = fma(-0.5, t311, fma(-0.5, t310, fma(0.5, t291, 0.5 * t289)));
-    let t376 = fma(-0.5, t321, fma(0.5, t296, fma(-0.5, t295, 0.5 * t294)));
-    let t377 = fma(0.5, t217, fma(0.5, t216, t213));
-    let t378 = dq4 * t377;
-    let t15_f = fma(0.5, t327, fma(0.5, t233, fma(0.5, t230, -t227)) - t326);
-    let t379 = fma(-0.5, t329, t15_f);
-    let t380 = fma(0.5, t230, -t227) - t326;
-    let t381 = fma(-0.5, t334, fma(-0.5, t264, fma(0.5, t263, 0.5 * t102)));
-    let t16_f = fma(-0.5, t298, fma(-0.5, t257, fma(-0.5, t255, 0.5 * t297)));
-    let t382 = fma(0.5, t299, t16_f);
-    let t17_f = fma(-0.5, t285, fma(-0.5, t284, fma(-0.5, t283, 0.5 * t300)));
-    let t383 = fma(0.5, t302, fma(-0.5, t301, fma(-0.5, t288, t17_f)));
-    let t18_f = fma(-0.5, t315, fma(-0.5, t312, fma(0.5, t304, 0.5 * t303)));
-    let t384 = fma(-0.5, t316, t18_f);
-    let t385 = fma(-0.5, t322, 0.5 * t305);
-    let t386 = fma(-0.5, t217, fma(-0.5, t216, -t213));
-    let t387 = dq3 * t386;
-    let t388 = fma(0.5, t330, fma(-0.5, t264, fma(-0.5, t102, 0.5 * t328)));
-    let t389 = fma(-0.5, t332, 0.5 * t271);
-    let t390 = dq6 * t389;
-    let t391 = fma(0.5, t334, fma(-0.5, t264, fma(-0.5, t102, 0.5 * t263)));
-    let t392 = dq4 * t6 * t7 * t53;
-    let t393 = fma(-0.5, t337, fma(-0.5, t335, 0.5 * t336));
-    let t394 = dq4 * t7 * t7 * t241;
-    let t19_f = fma(0.5, t308, fma(-0.5, t265, fma(-0.5, t262, 0.5 * t307)));
-    let t395 = fma(0.5, t309, t19_f);
-    let t396 = fma(0.5, t311, fma(-0.5, t291, fma(-0.5, t289, 0.5 * t310)));
-    let t20_f = fma(0.5, t315, fma(-0.5, t304, fma(-0.5, t303, 0.5 * t312)));
-    let t397 = fma(0.5, t316, t20_f);
-    let t398 = fma(-0.5, t323, fma(0.5, t319, fma(-0.5, t318, 0.5 * t317)));
-    let t21_f = fma(-0.5, t327, fma(-0.5, t233, fma(-0.5, t230, t227)) + t326);
-    let t399 = fma(0.5, t329, t21_f);
-    let t400 = fma(-0.5, t330, fma(-0.5, t328, fma(0.5, t264, 0.5 * t102)));
-    let t401 = fma(-0.5, t333, fma(0.5, t331, fma(-0.5, t266, 0.5 * t267)));
-    let t402 = dq6 * t401;
-    let t403 = fma(-0.5, t334, fma(0.5, t264, fma(-0.5, t263, 0.5 * t102)));
-    let t404 = fma(0.5, t337, fma(-0.5, t335, 0.5 * t336));
-    let t405 = t240 - t239;
-    let t406 = fma(-0.5, t272, fma(-0.5, t269, 0.5 * t320));
-    let t407 = fma(0.5, t321, fma(-0.5, t296, fma(-0.5, t294, 0.5 * t295)));
-    let t408 = fma(-0.5, t305, 0.5 * t322);
-    let t409 = fma(0.5, t323, fma(-0.5, t319, fma(-0.5, t317, 0.5 * t318)));
-    let t410 = fma(-0.5, t248, t239 - t240);
-    let t411 = dq2 * t410;
-    let t412 = dq3 * t410;
-    let t413 = fma(-0.5, t271, 0.5 * t332);
-    let t414 = dq4 * t413;
-    let t415 = fma(0.5, t333, fma(-0.5, t331, fma(-0.5, t267, 0.5 * t266)));
-    let t416 = dq5 * t415;
-    let t417 = fma(-0.5, t337, fma(-0.5, t336, 0.5 * t335));
-    let t22_f = fma(
-        p.a2,
-        fma(2.0, t130, 2.0 * t113) + t131,
-        fma(t3, t128, fma(t1, t125, p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz)),
-    );
-    let t23_f = fma(
-        p.a3 * p.a3,
-        t76,
-        fma(
-            p.m3,
-            fma(
-                p.r3y,
-                p.r3y,
-                fma(p.d3, fma(-2.0, p.r3y, p.d3), fma(p.a3, fma(2.0, p.r3x, p.a3), t81)),
-            ),
-            fma(t7, t133, t22_f),
-        ),
-    );
-    let t418 = fma(p.m2, fma(p.r2z, p.r2z, t114), fma(p.d3 * p.d3, t76, t23_f));
-    let t419 = 1.0 / t418;
-    let t420 = fma(t0, t151, t1 * t144) * t419;
-    let t421 = fma(
-        p.m3 * p.r3y,
-        fma(t1, t172, t0 * t171),
-        fma(t8 * t9, t168, fma(p.d3, fma(t1, t163, t0 * t162), t5 * t160)),
-    ) * t419;
-    let t422 = fma(t1 * t3, t181, fma(t0 * t2, t180, t7 * t179)) * t419;
-    let t423 = fma(p.d3 * p.m6 * p.r6z, t195, fma(t8 * t9, t193, t5 * t188)) * t419;
-    let t424 = p.i6zz * t34 * t419;
-    let t425 = fma(
-        -t418 * t420,
-        t420,
-        fma(
-            p.m2,
-            t35 + t114,
-            fma(
-                p.a2,
-                fma(2.0, t196, fma(2.0, t130, 2.0 * t113) + t131),
-                p.i2zz + p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182,
-            ) + t197,
-        ) + t198,
-    );
-    let t426 = 1.0 / t425;
-    let t427 = t426
-        * fma(
-            -t418 * t420,
-            t421,
-            fma(
-                p.a2,
-                t130 + t196,
-                p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182 + t197
-                    + t198,
+                -t445 * t448,
+                t449,
+                fma(-t433 * t442, t443, t7 * t8 * t9 * (p.i6yy - p.i6xx)),
             ),
         );
-    let t428 = t426 * fma(-t418 * t420, t422, t7 * t200);
-    let t429 = t426
-        * fma(-t418 * t420, t423, fma(p.m6 * p.r6z * t7, t202, fma(t4, t201, t135)));
-    let t430 = t426 * fma(-t418 * t420, t424, t45);
-    let t431 = fma(
-        -t425 * t427,
-        t427,
-        fma(
-            -t418 * t421,
-            t421,
-            p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182 + t197 + t198,
-        ),
-    );
-    let t432 = 1.0 / t431;
-    let t433 = t432 * fma(-t425 * t427, t428, fma(-t418 * t421, t422, t149));
-    let t434 = t432
-        * fma(-t425 * t427, t429, fma(-t418 * t421, t423, fma(t4, t183, t135 - t48)));
-    let t435 = t432 * fma(-t425 * t427, t430, fma(-t418 * t421, t424, t45));
-    let t436 = fma(
-        -t431 * t433,
-        t433,
-        fma(-t425 * t428, t428, fma(-t418 * t422, t422, p.i4yy + p.i5zz + p.i6zz + t55)),
-    );
-    let t437 = 1.0 / t436;
-    let t438 = t437
+    let t459 = t457
         * fma(
-            -t431 * t433,
-            t434,
-            fma(-t425 * t428, t429, fma(-t418 * t422, t423, t203)),
+            -t451 * t453,
+            t455,
+            fma(-t445 * t448, t450, fma(-t433 * t442, t444, p.i6zz * t6)),
         );
-    let t439 = t437
-        * fma(
-            -t431 * t433,
-            t435,
-            fma(-t425 * t428, t430, fma(-t418 * t422, t424, p.i6zz * t6)),
-        );
-    let t24_f = fma(
-        -t431 * t434,
-        t434,
-        fma(-t425 * t429, t429, fma(-t418 * t423, t423, p.i5yy + t46 + t49 + t182)),
+    let t74_f = fma(
+        -t433 * t443,
+        t443,
+        fma(p.i6yy, t47, fma(p.i6xx * t9, t9, p.i5yy) + t10),
     );
-    let t440 = fma(-t436 * t438, t438, t24_f);
-    let t441 = 1.0 / t440;
-    let t442 = t441
-        * fma(
-            -t436 * t438,
-            t439,
-            fma(-t431 * t434, t435, fma(-t425 * t429, t430, -t418 * t423 * t424)),
-        );
-    let t25_f = fma(
-        -t431 * t435,
-        t435,
-        fma(-t425 * t430, t430, fma(-t418 * t424, t424, p.i6zz)),
-    );
-    let t443 = 1.0 / fma(-t440 * t442, t442, fma(-t436 * t439, t439, t25_f));
-    let t444 = -t420;
-    let t445 = fma(-t427, t444, -t421);
-    let t446 = -t427;
-    let t447 = fma(-t433, t445, fma(-t428, t444, -t422));
-    let t448 = fma(-t433, t446, -t428);
-    let t449 = -t433;
-    let t450 = fma(-t438, t447, fma(-t434, t445, fma(-t429, t444, -t423)));
-    let t451 = fma(-t438, t448, fma(-t434, t446, -t429));
-    let t452 = fma(-t438, t449, -t434);
-    let t453 = -t438;
-    let t26_f = fma(-t439, t447, fma(-t435, t445, fma(-t430, t444, -t424)));
-    let t454 = fma(-t442, t450, t26_f);
-    let t455 = fma(-t442, t451, fma(-t439, t448, fma(-t435, t446, -t430)));
-    let t456 = fma(-t442, t452, fma(-t439, t449, -t435));
-    let t457 = fma(-t442, t453, -t439);
-    let t458 = -t442;
-    let t27_f = fma(
-        t441 * t450,
-        t451,
-        fma(t437 * t447, t448, fma(t432 * t445, t446, t426 * t444)),
-    );
-    let t459 = fma(t443 * t454, t455, t27_f);
     let t460 = fma(
-        t443 * t454,
-        t456,
-        fma(t441 * t450, t452, fma(t437 * t447, t449, t432 * t445)),
+        -t456 * t458,
+        t458,
+        fma(-t451 * t454, t454, fma(-t445 * t449, t449, t74_f)),
     );
-    let t461 = fma(t443 * t454, t457, fma(t441 * t450, t453, t437 * t447));
-    let t462 = fma(t443 * t454, t458, t441 * t450);
-    let t463 = t443 * t454;
-    let t464 = fma(
-        t443 * t455,
-        t456,
-        fma(t441 * t451, t452, fma(t437 * t448, t449, t432 * t446)),
+    let t461 = 1.0 / t460;
+    let t462 = t461
+        * fma(
+            -t456 * t458,
+            t459,
+            fma(-t451 * t454, t455, fma(-t445 * t449, t450, -t433 * t443 * t444)),
+        );
+    let t75_f = fma(
+        -t451 * t455,
+        t455,
+        fma(-t445 * t450, t450, fma(-t433 * t444, t444, p.i6zz)),
     );
-    let t465 = fma(t443 * t455, t457, fma(t441 * t451, t453, t437 * t448));
-    let t466 = fma(t443 * t455, t458, t441 * t451);
-    let t467 = t443 * t455;
-    let t468 = fma(t443 * t456, t457, fma(t441 * t452, t453, t437 * t449));
-    let t469 = fma(t443 * t456, t458, t441 * t452);
-    let t470 = t443 * t456;
-    let t471 = fma(t443 * t457, t458, t441 * t453);
-    let t472 = t443 * t457;
-    let t473 = t443 * t458;
-    let t28_f = fma(dq5, t341, fma(dq4, t340, fma(dq3, t339, dq2 * t338)));
-    let t474 = fma(dq6, t342, t28_f);
-    let t29_f = fma(
-        dq5,
-        t355,
-        fma(dq4, t354, fma(dq3, t353, dq1 * fma(-0.5, t205, -0.5 * t204))),
+    let t463 = 1.0 / fma(-t460 * t462, t462, fma(-t456 * t459, t459, t75_f));
+    let t464 = -t440;
+    let t465 = fma(-t447, t464, -t441);
+    let t466 = -t447;
+    let t467 = fma(-t453, t465, fma(-t448, t464, -t442));
+    let t468 = fma(-t453, t466, -t448);
+    let t469 = -t453;
+    let t470 = fma(-t458, t467, fma(-t454, t465, fma(-t449, t464, -t443)));
+    let t471 = fma(-t458, t468, fma(-t454, t466, -t449));
+    let t472 = fma(-t458, t469, -t454);
+    let t473 = -t458;
+    let t76_f = fma(-t459, t467, fma(-t455, t465, fma(-t450, t464, -t444)));
+    let t474 = fma(-t462, t470, t76_f);
+    let t475 = fma(-t462, t471, fma(-t459, t468, fma(-t455, t466, -t450)));
+    let t476 = fma(-t462, t472, fma(-t459, t469, -t455));
+    let t477 = fma(-t462, t473, -t459);
+    let t478 = -t462;
+    let t77_f = fma(
+        t461 * t470,
+        t471,
+        fma(t457 * t467, t468, fma(t452 * t465, t466, t446 * t464)),
     );
-    let t475 = fma(-t420, t474, fma(dq6, t356, t29_f));
-    let t30_f = fma(
-        dq5,
-        t375,
-        fma(
-            dq4,
-            t374,
-            fma(dq2, t373, dq1 * fma(-0.5, t208, fma(-0.5, t207, fma(-0.5, t206, t210)))),
-        ),
+    let t479 = fma(t463 * t474, t475, t77_f);
+    let t480 = fma(
+        t463 * t474,
+        t476,
+        fma(t461 * t470, t472, fma(t457 * t467, t469, t452 * t465)),
     );
-    let t476 = fma(-t427, t475, fma(-t421, t474, fma(dq6, t376, t30_f)));
-    let t31_f = fma(
-        dq5,
-        t384,
-        fma(
-            dq3,
-            t383,
-            fma(dq2, t382, dq1 * (fma(-0.5, t221, fma(-0.5, t220, -t218)) - t222)),
-        ),
+    let t481 = fma(t463 * t474, t477, fma(t461 * t470, t473, t457 * t467));
+    let t482 = fma(t463 * t474, t478, t461 * t470);
+    let t483 = t463 * t474;
+    let t484 = fma(
+        t463 * t475,
+        t476,
+        fma(t461 * t471, t472, fma(t457 * t468, t469, t452 * t466)),
     );
-    let t32_f = fma(-t428, t475, fma(-t422, t474, fma(dq6, t385, t31_f)));
-    let t477 = fma(-t433, t476, t32_f);
-    let t33_f = fma(-0.5, t237, fma(-0.5, t236, fma(-0.5, t223, t233)));
-    let t34_f = fma(
-        dq4,
-        t397,
-        fma(dq3, t396, fma(dq2, t395, dq1 * fma(-0.5, t238, t33_f))),
+    let t485 = fma(t463 * t475, t477, fma(t461 * t471, t473, t457 * t468));
+    let t486 = fma(t463 * t475, t478, t461 * t471);
+    let t487 = t463 * t475;
+    let t488 = fma(t463 * t476, t477, fma(t461 * t472, t473, t457 * t469));
+    let t489 = fma(t463 * t476, t478, t461 * t472);
+    let t490 = t463 * t476;
+    let t491 = fma(t463 * t477, t478, t461 * t473);
+    let t492 = t463 * t477;
+    let t493 = t463 * t478;
+    let t494 = fma(-t434, t440, fma(-0.5, t431, 0.5 * t430));
+    let t495 = fma(
+        -t447,
+        t494,
+        fma(-t434, t441, fma(0.5, t425, fma(0.5, t422, fma(-0.5, t416, 0.5 * t414)))),
     );
-    let t35_f = fma(-t429, t475, fma(-t423, t474, fma(dq6, t398, t34_f)));
-    let t478 = fma(-t438, t477, fma(-t434, t476, t35_f));
-    let t36_f = fma(
-        dq4,
-        t408,
-        fma(
-            dq3,
-            t407,
-            fma(dq2, t406, dq1 * fma(-0.5, t251, fma(-0.5, t250, -0.5 * t242))),
-        ),
-    );
-    let t37_f = fma(-t430, t475, fma(-t424, t474, fma(dq5, t409, t36_f)));
-    let t479 = t443 * fma(-t442, t478, fma(-t439, t477, fma(-t435, t476, t37_f)));
-    let t480 = fma(-t442, t479, t441 * t478);
-    let t481 = fma(-t439, t479, fma(-t438, t480, t437 * t477));
-    let t482 = fma(-t435, t479, fma(-t434, t480, fma(-t433, t481, t432 * t476)));
-    let t38_f = fma(-t429, t480, fma(-t428, t481, fma(-t427, t482, t426 * t475)));
-    let t483 = fma(-t430, t479, t38_f);
-    let t39_f = fma(
-        dq4,
-        t344,
-        fma(dq3, t343, fma(dq2, fma(-t1, t151, t0 * t144), dq1 * t338)),
-    );
-    let t484 = fma(dq6, t346, fma(dq5, t345, t39_f));
-    let t485 = fma(
-        -t420,
-        t484,
-        fma(dq5, t359, fma(0.5 * dq3 * p.a2, t324, t358)) + t361,
-    );
-    let t40_f = fma(dq5, t379, fma(dq1, t373, fma(-0.5, t362, t361)) + t378);
-    let t486 = fma(-t427, t485, fma(-t421, t484, t40_f));
-    let t41_f = fma(
-        -t422,
-        t484,
-        fma(
-            dq5,
-            t388,
-            fma(dq2, fma(-0.5, t217, fma(-0.5, t216, -t213)) - t218, dq1 * t382) + t387,
-        ) + t390,
-    );
-    let t487 = fma(-t433, t486, fma(-t428, t485, t41_f));
-    let t42_f = fma(
-        dq4,
-        t400,
-        fma(
-            dq3,
-            t399,
-            fma(dq2, fma(-0.5, t325, fma(-0.5, t230, t227)) + t326, dq1 * t395),
-        ),
-    ) + t402;
-    let t43_f = fma(-t434, t486, fma(-t429, t485, fma(-t423, t484, t42_f)));
-    let t488 = fma(-t438, t487, t43_f);
-    let t44_f = fma(
-        -t430,
-        t485,
-        fma(-t424, t484, fma(dq1, t406, t411) + t412 + t414 + t416),
-    );
-    let t489 = t443 * fma(-t442, t488, fma(-t439, t487, fma(-t435, t486, t44_f)));
-    let t490 = fma(-t442, t489, t441 * t488);
-    let t491 = fma(-t439, t489, fma(-t438, t490, t437 * t487));
-    let t492 = fma(-t435, t489, fma(-t434, t490, fma(-t433, t491, t432 * t486)));
-    let t45_f = fma(-t429, t490, fma(-t428, t491, fma(-t427, t492, t426 * t485)));
-    let t493 = fma(-t430, t489, t45_f);
-    let t46_f = fma(
-        dq4,
-        t347,
-        fma(
-            dq3,
-            fma(
-                p.m3 * p.r3y,
-                fma(t1, -t169 - t170, t280),
-                fma(
-                    p.d3,
-                    fma(t1, fma(t2, t94, -t161), t0 * (t112 - t196)),
-                    t5
-                        * fma(
-                            t7,
-                            fma(t1, fma(t2, t116, -t153), t0 * fma(-t3, t88, t155)),
-                            fma(2.0, t274, t273),
-                        ),
-                ) + t282,
-            ),
-            fma(dq2, t343, dq1 * t339),
-        ),
-    );
-    let t494 = fma(dq6, t349, fma(dq5, t348, t46_f));
-    let t47_f = fma(
-        dq3 * p.a2,
-        t122 - t209,
-        fma(0.5, t362, fma(dq1, t353, t358 + t361)),
-    );
-    let t495 = fma(-t420, t494, fma(dq5, t363, t47_f));
-    let t496 = fma(-t427, t495, fma(-t421, t494, fma(dq5, t380, t361 + t378)));
-    let t48_f = fma(dq5, t391, fma(dq2, t386, fma(dq1, t383, t387 + t390)));
-    let t497 = fma(-t433, t496, fma(-t428, t495, fma(-t422, t494, t48_f)));
-    let t49_f = fma(
-        dq3,
-        fma(-0.5, t230, t227) + t326,
-        fma(dq2, t399, fma(dq1, t396, t402)),
-    );
-    let t50_f = fma(-t429, t495, fma(-t423, t494, fma(dq4, t403, t49_f)));
-    let t498 = fma(-t438, t497, fma(-t434, t496, t50_f));
-    let t51_f = fma(
-        -t430,
+    let t78_f = fma(-0.5, t387, fma(0.5, t386, fma(0.5, t383, 0.5 * t382)));
+    let t496 = fma(
+        -t453,
         t495,
-        fma(-t424, t494, fma(dq1, t407, t411 + t412 + t414 + t416)),
-    );
-    let t499 = t443 * fma(-t442, t498, fma(-t439, t497, fma(-t435, t496, t51_f)));
-    let t500 = fma(-t442, t499, t441 * t498);
-    let t501 = fma(-t439, t499, fma(-t438, t500, t437 * t497));
-    let t502 = fma(-t435, t499, fma(-t434, t500, fma(-t433, t501, t432 * t496)));
-    let t52_f = fma(-t429, t500, fma(-t428, t501, fma(-t427, t502, t426 * t495)));
-    let t503 = fma(-t430, t499, t52_f);
-    let t53_f = fma(
-        dq4 * t7,
         fma(
-            t1,
-            fma(p.m6 * p.r6z * t3, -t42 - t43, t2 * t219),
-            t0 * fma(p.a2 * p.m6 * p.r6z, t5, fma(p.m6 * p.r6z * t2, t44, t3 * t219)),
-        ),
-        fma(dq3, t347, fma(dq2, t344, dq1 * t340)),
-    );
-    let t504 = fma(dq6, t351, fma(dq5, t350, t53_f));
-    let t54_f = fma(
-        dq4 * t7,
-        fma(t4, t199, -t118),
-        fma(dq3, t357, fma(dq2, t357, dq1 * t354)),
-    );
-    let t505 = fma(-t420, t504, fma(dq5, t364, t54_f) + t366);
-    let t55_f = fma(dq3, t377, fma(dq2, t377, fma(dq1, t374, t366)));
-    let t56_f = fma(-t421, t504, fma(dq5, t381, fma(dq4 * t7, t256, t55_f)));
-    let t506 = fma(-t427, t505, t56_f);
-    let t57_f = fma(
-        -t428,
-        t505,
-        fma(-t422, t504, fma(0.5 * dq6 * t7 * t7, t241, dq5 * t6 * t7 * t53)),
-    );
-    let t507 = fma(-t433, t506, t57_f);
-    let t58_f = fma(dq3, t403, fma(dq2, t400, fma(dq1, t397, -t392)));
-    let t59_f = fma(-t429, t505, fma(-t423, t504, fma(dq6, t404, t58_f)));
-    let t508 = fma(-t438, t507, fma(-t434, t506, t59_f));
-    let t60_f = fma(dq3, t413, fma(dq2, t413, fma(-0.5, t394, dq1 * t408)));
-    let t61_f = fma(-t430, t505, fma(-t424, t504, fma(dq5, t417, t60_f)));
-    let t509 = t443 * fma(-t442, t508, fma(-t439, t507, fma(-t435, t506, t61_f)));
-    let t510 = fma(-t442, t509, t441 * t508);
-    let t511 = fma(-t439, t509, fma(-t438, t510, t437 * t507));
-    let t512 = fma(-t435, t509, fma(-t434, t510, fma(-t433, t511, t432 * t506)));
-    let t62_f = fma(-t429, t510, fma(-t428, t511, fma(-t427, t512, t426 * t505)));
-    let t513 = fma(-t430, t509, t62_f);
-    let t63_f = fma(dq4, t350, fma(dq3, t348, fma(dq2, t345, dq1 * t341)));
-    let t514 = fma(
-        dq6,
-        t352,
-        fma(
-            dq5,
-            fma(
-                p.d3 * p.m6 * p.r6z,
-                t167,
-                fma(
-                    t5,
-                    fma(
-                        t1,
-                        fma(
-                            -p.a3 * p.m6 * p.r6z * t3,
-                            t7,
-                            -p.d4 * p.m6 * p.r6z * t2 * t7,
-                        ),
-                        t0
-                            * fma(
-                                -p.m6 * p.r6z * t7,
-                                t185,
-                                -p.d4 * p.m6 * p.r6z * t3 * t7,
-                            ),
-                    ),
-                    t282,
-                ),
-            ),
-            t63_f,
+            -t448,
+            t494,
+            fma(-t434, t442, fma(0.5, t396, fma(-0.5, t395, fma(0.5, t392, t78_f)))),
         ),
     );
-    let t64_f = fma(dq4, t364, fma(dq3, t363, fma(dq2, t359, dq1 * t355)));
-    let t515 = fma(
-        -t420,
-        t514,
-        fma(
-            dq5,
-            fma(-p.m6 * p.r6z * t4 * t7, t41, fma(p.m6 * p.r6z * t6, t202, -t259)),
-            t64_f,
-        ) + t368,
+    let t79_f = fma(-t454, t495, fma(-t449, t494, fma(-t434, t443, t354)));
+    let t497 = fma(-t458, t496, t79_f);
+    let t80_f = fma(-t455, t495, fma(-t450, t494, fma(-t434, t444, t276)));
+    let t498 = t463 * fma(-t462, t497, fma(-t459, t496, t80_f));
+    let t499 = fma(-t462, t498, t461 * t497);
+    let t500 = fma(-t459, t498, fma(-t458, t499, t457 * t496));
+    let t501 = fma(-t455, t498, fma(-t454, t499, fma(-t453, t500, t452 * t495)));
+    let t81_f = fma(-t449, t499, fma(-t448, t500, fma(-t447, t501, t446 * t494)));
+    let t502 = fma(-t450, t498, t81_f);
+    let t503 = fma(
+        -t432,
+        t440,
+        fma(0.5, fma(-2.0 * p.r2z, t61, 2.0 * t62) + t415, dq1 * (t57 + t409)),
     );
-    let t65_f = fma(dq3, t380, fma(dq2, t379, fma(dq1, t375, t368)));
-    let t66_f = fma(
-        -t421,
-        t514,
-        fma(dq5, fma(-p.d4 * p.m6 * p.r6z * t4, t7, -t258 - t259), fma(dq4, t381, t65_f)),
-    );
-    let t516 = fma(-t427, t515, t66_f);
-    let t67_f = fma(
-        dq5 * t6 * t8 * t9,
-        t63,
-        fma(dq3, t391, fma(dq2, t388, dq1 * t384)) + t392,
-    );
-    let t68_f = fma(-t428, t515, fma(-t422, t514, fma(dq6, t393, t67_f)));
-    let t517 = fma(-t433, t516, t68_f);
-    let t69_f = fma(-t434, t516, fma(-t429, t515, fma(-t423, t514, dq6 * t405)));
-    let t518 = fma(-t438, t517, t69_f);
-    let t70_f = fma(dq4, t417, fma(dq3, t415, fma(dq2, t415, dq1 * t409)));
-    let t71_f = fma(-t430, t515, fma(-t424, t514, fma(dq5, t239 - t240, t70_f)));
-    let t519 = t443 * fma(-t442, t518, fma(-t439, t517, fma(-t435, t516, t71_f)));
-    let t520 = fma(-t442, t519, t441 * t518);
-    let t521 = fma(-t439, t519, fma(-t438, t520, t437 * t517));
-    let t522 = fma(-t435, t519, fma(-t434, t520, fma(-t433, t521, t432 * t516)));
-    let t72_f = fma(-t429, t520, fma(-t428, t521, fma(-t427, t522, t426 * t515)));
-    let t523 = fma(-t430, t519, t72_f);
-    let t73_f = fma(dq4, t351, fma(dq3, t349, fma(dq2, t346, dq1 * t342)));
-    let t524 = fma(dq5, t352, t73_f);
-    let t525 = fma(-t420, t524, fma(dq1, t356, t369) + t370 + t371 + t372);
-    let t526 = fma(
-        -t427,
-        t525,
-        fma(-t421, t524, fma(dq1, t376, t369 + t370 + t371 + t372)),
-    );
-    let t74_f = fma(0.5, t394, fma(dq3, t389, fma(dq2, t389, dq1 * t385)));
-    let t75_f = fma(-t428, t525, fma(-t422, t524, fma(dq5, t393, t74_f)));
-    let t527 = fma(-t433, t526, t75_f);
-    let t76_f = fma(dq4, t404, fma(dq3, t401, fma(dq2, t401, dq1 * t398)));
-    let t77_f = fma(-t429, t525, fma(-t423, t524, fma(dq5, t405, t76_f)));
-    let t528 = fma(-t438, t527, fma(-t434, t526, t77_f));
-    let t78_f = fma(-t439, t527, fma(-t435, t526, fma(-t430, t525, -t424 * t524)));
-    let t529 = t443 * fma(-t442, t528, t78_f);
-    let t530 = fma(-t442, t529, t441 * t528);
-    let t531 = fma(-t439, t529, fma(-t438, t530, t437 * t527));
-    let t532 = fma(-t435, t529, fma(-t434, t530, fma(-t433, t531, t432 * t526)));
-    let t79_f = fma(-t429, t530, fma(-t428, t531, fma(-t427, t532, t426 * t525)));
-    let t533 = fma(-t430, t529, t79_f);
-    let t80_f = fma(-t422, t481, fma(-t421, t482, fma(-t420, t483, t419 * t474)));
-    let t81_f = fma(-t422, t491, fma(-t421, t492, fma(-t420, t493, t419 * t484)));
-    let t82_f = fma(-t422, t501, fma(-t421, t502, fma(-t420, t503, t419 * t494)));
-    let t83_f = fma(-t422, t511, fma(-t421, t512, fma(-t420, t513, t419 * t504)));
-    let t84_f = fma(-t422, t521, fma(-t421, t522, fma(-t420, t523, t419 * t514)));
-    let t85_f = fma(-t422, t531, fma(-t421, t532, fma(-t420, t533, t419 * t524)));
-    let t86_f = fma(
-        t437 * t447,
-        t447,
-        fma(t432 * t445, t445, fma(t426 * t444, t444, t419)),
-    );
+    let t504 = fma(-t447, t503, fma(-t432, t441, t429 + t435));
+    let t505 = fma(-t453, t504, fma(-t448, t503, fma(-t432, t442, t403 + t436)));
+    let t82_f = fma(-t454, t504, fma(-t449, t503, fma(-t432, t443, t355 + t437)));
+    let t506 = fma(-t458, t505, t82_f);
+    let t83_f = fma(-t455, t504, fma(-t450, t503, fma(-t432, t444, t277 + t438)));
+    let t507 = t463 * fma(-t462, t506, fma(-t459, t505, t83_f));
+    let t508 = fma(-t462, t507, t461 * t506);
+    let t509 = fma(-t459, t507, fma(-t458, t508, t457 * t505));
+    let t510 = fma(-t455, t507, fma(-t454, t508, fma(-t453, t509, t452 * t504)));
+    let t84_f = fma(-t449, t508, fma(-t448, t509, fma(-t447, t510, t446 * t503)));
+    let t511 = fma(-t450, t507, t84_f);
+    let t85_f = fma(-t67, t406, fma(t68, t405, fma(dq1, t409, 0.5 * t415)));
+    let t86_f = fma(0.5, t426, fma(-0.5, t424, fma(0.5, t423, t85_f)));
+    let t512 = fma(-t428, t440, fma(-0.5, t427, t86_f));
     let t87_f = fma(
-        t441 * t451,
-        t451,
-        fma(t437 * t448, t448, fma(t432 * t446, t446, t426)),
+        t15,
+        fma(-0.5, t413, 0.5 * t418),
+        fma(t68, t421, fma(t67, t420, t429 + t435)),
+    );
+    let t513 = fma(
+        -t447,
+        t512,
+        fma(-t428, t441, fma(t63, fma(-0.5, t417, 0.5 * t412), t87_f)),
+    );
+    let t88_f = fma(t69, t381, fma(t68, t380, fma(t67, t379, t403 + t436)));
+    let t89_f = fma(
+        -t428,
+        t442,
+        fma(
+            t63,
+            fma(-0.5, t391, 0.5 * t400),
+            fma(t15, fma(-0.5, t399, 0.5 * t390), t88_f),
+        ),
+    );
+    let t514 = fma(-t453, t513, fma(-t448, t512, t89_f));
+    let t90_f = fma(t69, t310, fma(t68, t309, fma(t67, t308, t355 + t437)));
+    let t91_f = fma(-t428, t443, fma(t63, t357, fma(t15, t356, t90_f)));
+    let t515 = fma(-t458, t514, fma(-t454, t513, fma(-t449, t512, t91_f)));
+    let t92_f = fma(t69, t229, fma(t68, t228, fma(t67, t227, t277 + t438)));
+    let t93_f = fma(-t428, t444, fma(t63, t279, fma(t15, t278, t92_f)));
+    let t94_f = fma(-t459, t514, fma(-t455, t513, fma(-t450, t512, t93_f)));
+    let t516 = t463 * fma(-t462, t515, t94_f);
+    let t517 = fma(-t462, t516, t461 * t515);
+    let t518 = fma(-t459, t516, fma(-t458, t517, t457 * t514));
+    let t519 = fma(-t455, t516, fma(-t454, t517, fma(-t453, t518, t452 * t513)));
+    let t95_f = fma(-t449, t517, fma(-t448, t518, fma(-t447, t519, t446 * t512)));
+    let t520 = fma(-t450, t516, t95_f);
+    let t521 = fma(-t401, t440, t402);
+    let t96_f = fma(0.5, t390, fma(t95, t361, fma(-t96, t360, t97 * t358)));
+    let t97_f = fma(-0.5, t391, fma(t96, t359, fma(-t94, t361, t98 * t358)));
+    let t98_f = fma(
+        -t401,
+        t441,
+        fma(t63, fma(-0.5, t400, t97_f), fma(t15, fma(0.5, t399, t96_f), t402)),
+    );
+    let t522 = fma(-t447, t521, t98_f);
+    let t99_f = fma(
+        -t448,
+        t521,
+        fma(
+            -t401,
+            t442,
+            fma(
+                0.5 * dq6 * t7 * t7,
+                fma(-2.0, t49, 2.0 * t48),
+                dq5 * t6 * t7
+                    * fma(
+                        p.i6xx,
+                        t47,
+                        fma(p.i6yy * t9, t9, p.i5xx - p.i5zz - p.i6zz + t10),
+                    ),
+            ),
+        ),
+    );
+    let t523 = fma(-t453, t522, t99_f);
+    let t100_f = fma(0.5, t320, fma(0.5, t313, fma(0.5, t312, 0.5 * t311)));
+    let t101_f = fma(0.5, t333, fma(-0.5, t332, fma(-0.5, t321, t100_f)));
+    let t102_f = fma(t97, t308, fma(t96, t307, fma(t95, t306, t94 * t305)));
+    let t103_f = fma(
+        t19,
+        fma(0.5, t339, fma(-0.5, t338, t101_f)),
+        fma(t99, t310, fma(t98, t309, t102_f)),
+    );
+    let t104_f = fma(t87, t357, fma(t86, t356, fma(t22, t354, t103_f)));
+    let t105_f = fma(
+        -t449,
+        t521,
+        fma(
+            -t401,
+            t443,
+            fma(
+                t88,
+                fma(0.5, t349, fma(-0.5, t348, fma(-0.5, t330, 0.5 * t331))),
+                t104_f,
+            ),
+        ),
+    );
+    let t524 = fma(-t458, t523, fma(-t454, t522, t105_f));
+    let t106_f = fma(t97, t227, fma(t96, t226, fma(t95, t225, t94 * t224)));
+    let t107_f = fma(t19, t275, fma(t99, t229, fma(t98, t228, t106_f)));
+    let t108_f = fma(t87, t279, fma(t86, t278, fma(t22, t276, t107_f)));
+    let t109_f = fma(-t450, t521, fma(-t401, t444, fma(t88, t280, t108_f)));
+    let t525 = t463 * fma(-t462, t524, fma(-t459, t523, fma(-t455, t522, t109_f)));
+    let t526 = fma(-t462, t525, t461 * t524);
+    let t527 = fma(-t459, t525, fma(-t458, t526, t457 * t523));
+    let t528 = fma(-t455, t525, fma(-t454, t526, fma(-t453, t527, t452 * t522)));
+    let t110_f = fma(-t449, t526, fma(-t448, t527, fma(-t447, t528, t446 * t521)));
+    let t529 = fma(-t450, t525, t110_f);
+    let t530 = fma(-t350, t440, t351);
+    let t111_f = fma(-t350, t441, fma(t63, t353, fma(t15, t352, t351)));
+    let t531 = fma(-t447, t530, t111_f);
+    let t112_f = fma(t141, t283, fma(t138, t287, fma(t137, t286, t136 * t285)));
+    let t113_f = fma(0.5, t312, fma(0.5, t311, fma(-t140, t284, t112_f)));
+    let t114_f = fma(-0.5, t321, fma(0.5, t320, fma(0.5, t313, t113_f)));
+    let t115_f = fma(0.5, t338, fma(-0.5, t333, fma(0.5, t332, t114_f)));
+    let t116_f = fma(-0.5, t330, fma(t136, t283, fma(-t137, t282, t141 * t281)));
+    let t117_f = fma(
+        t87,
+        t353,
+        fma(t86, t352, fma(t22, t350, t19 * fma(-0.5, t339, t115_f))),
+    );
+    let t118_f = fma(
+        -t448,
+        t530,
+        fma(
+            -t350,
+            t442,
+            fma(t88, fma(-0.5, t349, fma(0.5, t348, fma(0.5, t331, t116_f))), t117_f),
+        ),
+    );
+    let t532 = fma(-t453, t531, t118_f);
+    let t119_f = fma(-t454, t531, fma(-t449, t530, fma(-t350, t443, dq6 * (t49 - t48))));
+    let t533 = fma(-t458, t532, t119_f);
+    let t120_f = fma(t139, t227, fma(t138, t226, fma(t137, t225, t136 * t224)));
+    let t121_f = fma(t25, t275, fma(t141, t229, fma(t140, t228, t120_f)));
+    let t122_f = fma(t127, t278, fma(t31, t277, fma(t28, t276, t121_f)));
+    let t123_f = fma(-t350, t444, fma(t129, t280, fma(t128, t279, t122_f)));
+    let t124_f = fma(-t459, t532, fma(-t455, t531, fma(-t450, t530, t123_f)));
+    let t534 = t463 * fma(-t462, t533, t124_f);
+    let t535 = fma(-t462, t534, t461 * t533);
+    let t536 = fma(-t459, t534, fma(-t458, t535, t457 * t532));
+    let t537 = fma(-t455, t534, fma(-t454, t535, fma(-t453, t536, t452 * t531)));
+    let t125_f = fma(-t449, t535, fma(-t448, t536, fma(-t447, t537, t446 * t530)));
+    let t538 = fma(-t450, t534, t125_f);
+    let t539 = fma(-t270, t440, t271);
+    let t126_f = fma(-t270, t441, fma(t63, t273, fma(t15, t272, t271)));
+    let t540 = fma(-t447, t539, t126_f);
+    let t127_f = fma(t87, t273, fma(t86, t272, fma(t22, t270, t19 * t269)));
+    let t128_f = fma(-t448, t539, fma(-t270, t442, fma(t88, t274, t127_f)));
+    let t541 = fma(-t453, t540, t128_f);
+    let t129_f = fma(t127, t272, fma(t31, t271, fma(t28, t270, t25 * t269)));
+    let t130_f = fma(-t270, t443, fma(t129, t274, fma(t128, t273, t129_f)));
+    let t542 = fma(-t458, t541, fma(-t454, t540, fma(-t449, t539, t130_f)));
+    let t131_f = fma(-t459, t541, fma(-t455, t540, fma(-t450, t539, -t270 * t444)));
+    let t543 = t463 * fma(-t462, t542, t131_f);
+    let t544 = fma(-t462, t543, t461 * t542);
+    let t545 = fma(-t459, t543, fma(-t458, t544, t457 * t541));
+    let t546 = fma(-t455, t543, fma(-t454, t544, fma(-t453, t545, t452 * t540)));
+    let t132_f = fma(-t449, t544, fma(-t448, t545, fma(-t447, t546, t446 * t539)));
+    let t547 = fma(-t450, t543, t132_f);
+    let t133_f = fma(-t442, t500, fma(-t441, t501, fma(-t440, t502, t434 * t439)));
+    let t134_f = fma(-t442, t509, fma(-t441, t510, fma(-t440, t511, t432 * t439)));
+    let t135_f = fma(-t442, t518, fma(-t441, t519, fma(-t440, t520, t428 * t439)));
+    let t136_f = fma(-t442, t527, fma(-t441, t528, fma(-t440, t529, t401 * t439)));
+    let t137_f = fma(-t442, t536, fma(-t441, t537, fma(-t440, t538, t350 * t439)));
+    let t138_f = fma(-t442, t545, fma(-t441, t546, fma(-t440, t547, t270 * t439)));
+    let t139_f = fma(
+        t457 * t467,
+        t467,
+        fma(t452 * t465, t465, fma(t446 * t464, t464, t439)),
+    );
+    let t140_f = fma(
+        t461 * t471,
+        t471,
+        fma(t457 * t468, t468, fma(t452 * t466, t466, t446)),
     );
     (
         [
@@ -3866,18 +2981,18 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -fma(-t424, t479, fma(-t423, t480, t80_f)),
-                -fma(-t424, t489, fma(-t423, t490, t81_f)),
-                -fma(-t424, t499, fma(-t423, t500, t82_f)),
-                -fma(-t424, t509, fma(-t423, t510, t83_f)),
-                -fma(-t424, t519, fma(-t423, t520, t84_f)),
-                -fma(-t424, t529, fma(-t423, t530, t85_f)),
+                -fma(-t444, t498, fma(-t443, t499, t133_f)),
+                -fma(-t444, t507, fma(-t443, t508, t134_f)),
+                -fma(-t444, t516, fma(-t443, t517, t135_f)),
+                -fma(-t444, t525, fma(-t443, t526, t136_f)),
+                -fma(-t444, t534, fma(-t443, t535, t137_f)),
+                -fma(-t444, t543, fma(-t443, t544, t138_f)),
             ],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t483, -t493, -t503, -t513, -t523, -t533],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t482, -t492, -t502, -t512, -t522, -t532],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t481, -t491, -t501, -t511, -t521, -t531],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t480, -t490, -t500, -t510, -t520, -t530],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t479, -t489, -t499, -t509, -t519, -t529],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t502, -t511, -t520, -t529, -t538, -t547],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t501, -t510, -t519, -t528, -t537, -t546],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t500, -t509, -t518, -t527, -t536, -t545],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t499, -t508, -t517, -t526, -t535, -t544],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t498, -t507, -t516, -t525, -t534, -t543],
         ],
         [
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -3887,36 +3002,36 @@ pub fn state_matrices(
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [
-                fma(t443 * t454, t454, fma(t441 * t450, t450, t86_f)),
-                t459,
-                t460,
-                t461,
-                t462,
-                t463,
+                fma(t463 * t474, t474, fma(t461 * t470, t470, t139_f)),
+                t479,
+                t480,
+                t481,
+                t482,
+                t483,
             ],
-            [t459, fma(t443 * t455, t455, t87_f), t464, t465, t466, t467],
+            [t479, fma(t463 * t475, t475, t140_f), t484, t485, t486, t487],
             [
-                t460,
-                t464,
+                t480,
+                t484,
                 fma(
-                    t443 * t456,
-                    t456,
-                    fma(t441 * t452, t452, fma(t437 * t449, t449, t432)),
+                    t463 * t476,
+                    t476,
+                    fma(t461 * t472, t472, fma(t457 * t469, t469, t452)),
                 ),
-                t468,
-                t469,
-                t470,
+                t488,
+                t489,
+                t490,
             ],
             [
-                t461,
-                t465,
-                t468,
-                fma(t443 * t457, t457, fma(t441 * t453, t453, t437)),
-                t471,
-                t472,
+                t481,
+                t485,
+                t488,
+                fma(t463 * t477, t477, fma(t461 * t473, t473, t457)),
+                t491,
+                t492,
             ],
-            [t462, t466, t469, t471, fma(t443 * t458, t458, t441), t473],
-            [t463, t467, t470, t472, t473, t443],
+            [t482, t486, t489, t491, fma(t463 * t478, t478, t461), t493],
+            [t483, t487, t490, t492, t493, t463],
         ],
     )
 }
@@ -3943,1034 +3058,787 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t7 = q5.sin();
     let t8 = q6.cos();
     let t9 = q6.sin();
-    let t10 = t0 * t2;
-    let t11 = t1 * t3;
-    let t12 = t0 * t3;
-    let t13 = t1 * t2;
-    let t14 = t12 + t13;
-    let t15 = t2 * t4 * t6;
-    let t16 = t3 * t7;
-    let t17 = t15 - t16;
-    let t18 = t2 * t4 * t7;
-    let t19 = t3 * t6;
-    let t20 = -t18 - t19;
-    let t21 = t3 * t4 * t6;
-    let t22 = t2 * t7;
-    let t23 = t21 + t22;
-    let t24 = t3 * t4 * t7;
-    let t25 = t2 * t6;
-    let t26 = t25 - t24;
-    let t27 = t0 * t17;
-    let t28 = t1 * t23;
-    let t29 = t0 * t20;
-    let t30 = t1 * t26;
-    let t31 = t0 * t23;
-    let t32 = fma(t1, t17, t31);
-    let t33 = t1 * t20;
-    let t34 = t0 * t26;
-    let t35 = t33 + t34;
-    let t36 = p.r2y * p.r2y;
-    let t37 = p.a2 * t3;
-    let t38 = p.a3 + p.r3x;
-    let t39 = p.r3z * p.r3z;
-    let t40 = p.d3 * t5;
-    let t41 = p.a3 * t4;
-    let t42 = p.d4 - t37;
-    let t43 = p.d3 * t4;
-    let t44 = p.a3 * t5;
-    let t45 = t43 + t44;
-    let t46 = p.i6zz * t5 * t7;
-    let t47 = p.i6xx * t9 * t9;
-    let t48 = t9 * t9;
-    let t49 = p.a3 * p.m6 * p.r6z * t7;
-    let t50 = p.m6 * p.r6z * p.r6z;
-    let t51 = p.i6yy * t9 * t9;
-    let t52 = 1.0 - t48;
-    let t53 = p.i6xx * t52;
-    let t54 = p.i5xx - p.i5zz - p.i6zz + t50 + t51 + t53;
-    let t55 = t7 * t54;
-    let t56 = t7 * t7 * t54;
-    let t57 = fma(2.0, t48, -1.0);
-    let t58 = p.i6xx * t57;
-    let t59 = fma(-2.0, t48, 1.0);
-    let t60 = p.i6yy * t59;
-    let t61 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t58 + t60;
-    let t62 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t56 + t58 + t60;
-    let t63 = t5 * t62;
-    let t64 = p.i6yy - p.i6xx;
-    let t65 = fma(2.0 * t4 * t6 * t8 * t9, t64, t63);
-    let t66 = t5 * t65;
-    let t67 = p.i6xx * (t48 - 1.0);
-    let t68 = p.i5zz - p.i5xx + p.i6zz - t50 - t51 + t67;
-    let t69 = t7 * t68;
-    let t70 = p.a3 * p.m6 * p.r6z * t4;
-    let t71 = t69 + t70;
-    let t72 = t7 * t71;
-    let t73 = -p.m3 - p.m4 - p.m5 - p.m6;
-    let t74 = p.a3 * t73;
-    let t75 = p.m3 * p.r3x;
-    let t76 = p.a3 * fma(-2.0, t75, t74);
-    let t77 = p.m4 + p.m5 + p.m6;
-    let t78 = p.d4 * t77;
-    let t79 = p.m4 * p.r4y;
-    let t80 = p.m6 * p.r6z * t6;
-    let t81 = p.d4 * fma(2.0, t80, fma(2.0, t79, t78));
-    let t82 = p.r3x * p.r3x;
-    let t83 = p.m3 * (t39 - t82);
-    let t84 = p.m4 * p.r4y * p.r4y;
-    let t85 = fma(
-        2.0,
-        t72,
-        p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t50 + t51 + t53
-            + t66,
-    ) + t76 + t81 + t83 + t84;
-    let t86 = t2 * t85;
-    let t87 = t6 * t68;
-    let t88 = p.d4 * p.m6 * p.r6z;
-    let t89 = t87 - t88;
-    let t90 = t4 * t89;
-    let t91 = p.i6xx - p.i6yy;
-    let t92 = t5 * t8 * t9 * t91;
-    let t93 = t90 + t92;
-    let t94 = p.m3 * p.r3z;
-    let t95 = t78 + t79 + t80 + t94;
-    let t96 = p.m3 * p.r3x * p.r3z;
-    let t97 = fma(p.a3, t95, t7 * t93) + t96;
-    let t98 = t3 * t97;
-    let t99 = p.m6 * p.r6z * t4 * t7;
-    let t100 = t74 - t75 + t99;
-    let t101 = fma(p.a2, t100, fma(2.0, t98, t86));
-    let t102 = fma(
-        p.i6yy,
-        t57,
-        fma(p.i6xx, t59, fma(t7 * t7, t68, p.i4xx - p.i4zz + p.i5xx - p.i5yy)),
+    let t10 = p.m6 * p.r6z * p.r6z;
+    let t11 = t0;
+    let t12 = -t1;
+    let t13 = p.a2 * t0;
+    let t14 = t1;
+    let t15 = p.a2 * t1;
+    let t16 = t2 * t11;
+    let t17 = t3 * t11;
+    let t18 = fma(t3, t12, t16);
+    let t19 = fma(t2, t12, -t17);
+    let t20 = fma(p.a3 * t3, t12, fma(p.a3 * t2, t11, t13));
+    let t21 = fma(t2, t14, t17);
+    let t22 = fma(-t3, t14, t16);
+    let t23 = fma(p.a3 * t3, t11, fma(p.a3 * t2, t14, t15));
+    let t24 = t4 * t18;
+    let t25 = t5 * t18;
+    let t26 = fma(p.d4, t19, t20);
+    let t27 = t4 * t21;
+    let t28 = t5 * t21;
+    let t29 = fma(p.d4, t22, t23);
+    let t30 = -t5;
+    let t31 = t4;
+    let t32 = fma(t7, t19, t6 * t24);
+    let t33 = -t25;
+    let t34 = fma(-t7, t24, t6 * t19);
+    let t35 = fma(t7, t22, t6 * t27);
+    let t36 = -t28;
+    let t37 = fma(-t7, t27, t6 * t22);
+    let t38 = t6 * t30;
+    let t39 = -t31;
+    let t40 = -t7 * t30;
+    let t41 = fma(t9, t33, t8 * t32);
+    let t42 = fma(-t9, t32, t8 * t33);
+    let t43 = fma(t9, t36, t8 * t35);
+    let t44 = fma(-t9, t35, t8 * t36);
+    let t45 = fma(t9, t39, t8 * t38);
+    let t46 = fma(-t9, t38, t8 * t39);
+    let t47 = fma(-t9, t9, 1.0);
+    let t48 = p.m3 * p.r3x;
+    let t49 = p.m6 * p.r6z * t4 * t7;
+    let t50 = fma(
+        -p.m3,
+        p.r3z,
+        fma(-p.m6 * p.r6z, t6, fma(-p.m4, p.r4y, p.d4 * (-p.m4 - p.m5 - p.m6))),
     );
-    let t103 = t4 * t6 * t8 * t9 * t91;
-    let t104 = fma(2.0, t103, t5 * t102);
-    let t105 = t5 * t104;
-    let t106 = t55 - t70;
-    let t107 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
-    let t108 = p.d4 * (-p.m4 - p.m5 - p.m6);
-    let t0_f = fma(
-        p.d4,
-        fma(-2.0, t80, fma(-2.0, t79, t108)),
-        fma(
-            p.a3,
-            fma(2.0, t75, t107),
+    let t51 = t2 * t50;
+    let t52 = t2 * fma(p.a3, p.m3 + p.m4 + p.m5 + p.m6, t48 - t49);
+    let t53 = t3 * (fma(p.a3, -p.m3 - p.m4 - p.m5 - p.m6, -t48) + t49);
+    let t54 = t3 * t50;
+    let t55 = p.i6yy * t8 * t9;
+    let t56 = p.i6xx * t8 * t9;
+    let t57 = fma(p.r2y, t12, fma(p.r2x, t11, t13));
+    let t58 = fma(p.r2y, t11, fma(p.r2x, t14, t15));
+    let t59 = fma(p.i2yy * t11, t12, p.i2xx * t11 * t14);
+    let t60 = p.m2 * t57;
+    let t61 = p.m2 * t58;
+    let t62 = p.m2 * fma(t58, t58, fma(t57, t57, p.r2z * p.r2z));
+    let t63 = fma(-t58, t60, t59);
+    let t64 = -p.r2z * t60;
+    let t65 = dq2 * t57;
+    let t66 = -dq1 * t57;
+    let t67 = p.m2 * t65;
+    let t68 = p.m2 * t66;
+    let t69 = p.m2 * fma(p.r2z, t66, fma(t58, t65, t57 * fma(-dq2, t58, dq1 * p.r2z)));
+    let t70 = -t13;
+    let t71 = dq2 + dq3;
+    let t72 = dq3 * t15;
+    let t73 = dq3 * t70;
+    let t74 = fma(-t70, t71, t73);
+    let t75 = fma(t15, t71, -t72);
+    let t76 = -dq1 * t15;
+    let t77 = fma(p.r3z, t19, fma(p.r3x, t18, t20));
+    let t78 = fma(p.r3z, t22, fma(p.r3x, t21, t23));
+    let t79 = p.d3 - p.r3y;
+    let t80 = fma(p.i3zz * t19, t22, p.i3xx * t18 * t21);
+    let t81 = p.m3 * t77;
+    let t82 = p.m3 * t78;
+    let t83 = p.m3 * t79;
+    let t84 = p.m3 * fma(t79, t79, fma(t78, t78, t77 * t77));
+    let t85 = fma(-t78, t81, t80);
+    let t86 = -t79 * t81;
+    let t87 = fma(-t71, t78, fma(dq1, t79, t72));
+    let t88 = fma(t71, t77, t73);
+    let t89 = -dq1 * t77;
+    let t90 = p.m3 * t88;
+    let t91 = p.m3 * t89;
+    let t92 = p.m3 * fma(t79, t89, fma(t78, t88, t77 * t87));
+    let t93 = -p.d3 * t22;
+    let t94 = p.d3 * t19;
+    let t95 = fma(-t19, t23, t20 * t22);
+    let t96 = dq4 * t19;
+    let t97 = fma(dq4, t22, dq1);
+    let t98 = fma(dq4, t93, t72);
+    let t99 = fma(dq4, t94, t73);
+    let t100 = dq4 * t95;
+    let t101 = -t22 * t71;
+    let t102 = t19 * t71;
+    let t103 = fma(-t19, t97, t22 * t96);
+    let t104 = fma(-t22, t100, fma(-t71, t94, t95 * t97));
+    let t105 = fma(t19, t100, fma(-t95, t96, t71 * t93));
+    let t106 = fma(-t19, t99, fma(t22, t98, fma(-t93, t97, t94 * t96)));
+    let t107 = fma(p.r4y, t19, t26);
+    let t108 = fma(p.r4y, t22, t29);
+    let t109 = fma(p.i4zz * t25, t25, fma(p.i4yy * t19, t19, p.i4xx * t24 * t24));
+    let t110 = fma(p.i4zz * t25, t28, fma(p.i4yy * t19, t22, p.i4xx * t24 * t27));
+    let t111 = fma(p.i4zz * t25, t31, p.i4xx * t24 * t30);
+    let t112 = fma(p.i4zz * t28, t28, fma(p.i4yy * t22, t22, p.i4xx * t27 * t27));
+    let t113 = fma(p.i4zz * t28, t31, p.i4xx * t27 * t30);
+    let t114 = fma(p.i4zz * t31, t31, p.i4xx * t30 * t30);
+    let t115 = p.m4 * t107;
+    let t116 = p.m4 * t108;
+    let t117 = p.d3 * p.m4;
+    let t118 = p.d3 * p.d3;
+    let t119 = p.m4 * (fma(t108, t108, t107 * t107) + t118);
+    let t120 = fma(-t107, t115, t109) + t119;
+    let t121 = fma(-t108, t115, t110);
+    let t122 = fma(-p.d3, t115, t111);
+    let t123 = fma(-t108, t116, t112 + t119);
+    let t124 = fma(-p.d3, t116, t113);
+    let t125 = fma(-p.d3, t117, t114 + t119);
+    let t126 = fma(-t71, t108, fma(p.d3, t97, t98));
+    let t127 = fma(-p.d3, t96, fma(t71, t107, t99));
+    let t128 = fma(-t97, t107, fma(t96, t108, t100));
+    let t129 = t96 * t113;
+    let t130 = p.m4 * t126;
+    let t131 = p.m4 * t127;
+    let t132 = p.m4 * t128;
+    let t133 = p.m4 * fma(p.d3, t128, fma(t108, t127, t107 * t126));
+    let t134 = fma(-p.d3, t28, t29 * t31);
+    let t135 = fma(-t26, t31, p.d3 * t25);
+    let t136 = fma(-t25, t29, t26 * t28);
+    let t137 = fma(dq5, t25, t96);
+    let t138 = fma(dq5, t28, t97);
+    let t139 = fma(dq5, t31, t71);
+    let t140 = fma(dq5, t134, t98);
+    let t141 = fma(dq5, t135, t99);
+    let t142 = fma(dq5, t136, t100);
+    let t143 = fma(-t28, t139, t31 * t138);
+    let t144 = fma(-t31, t137, t25 * t139);
+    let t145 = fma(-t25, t138, t28 * t137);
+    let t146 = fma(-t28, t142, fma(t31, t141, fma(-t135, t139, t136 * t138)));
+    let t147 = fma(-t31, t140, fma(t25, t142, fma(-t136, t137, t134 * t139)));
+    let t148 = fma(-t25, t141, fma(t28, t140, fma(-t134, t138, t135 * t137)));
+    let t149 = fma(p.i5zz * t34, t34, fma(p.i5yy * t33, t33, p.i5xx * t32 * t32));
+    let t150 = fma(p.i5zz * t34, t37, fma(p.i5yy * t33, t36, p.i5xx * t32 * t35));
+    let t151 = fma(p.i5zz * t34, t40, fma(p.i5yy * t33, t39, p.i5xx * t32 * t38));
+    let t152 = fma(p.i5zz * t37, t37, fma(p.i5yy * t36, t36, p.i5xx * t35 * t35));
+    let t153 = fma(p.i5zz * t37, t40, fma(p.i5yy * t36, t39, p.i5xx * t35 * t38));
+    let t154 = fma(p.i5zz * t40, t40, fma(p.i5yy * t39, t39, p.i5xx * t38 * t38));
+    let t155 = p.m5 * t26;
+    let t156 = p.m5 * t29;
+    let t157 = p.d3 * p.m5;
+    let t158 = p.m5 * fma(t29, t29, fma(t26, t26, t118));
+    let t159 = fma(-t26, t155, t149) + t158;
+    let t160 = fma(-t29, t155, t150);
+    let t161 = fma(-p.d3, t155, t151);
+    let t162 = fma(-t29, t156, t152 + t158);
+    let t163 = fma(-p.d3, t156, t153);
+    let t164 = fma(-p.d3, t157, t154 + t158);
+    let t165 = fma(-t29, t139, fma(p.d3, t138, t140));
+    let t166 = fma(-p.d3, t137, fma(t26, t139, t141));
+    let t167 = fma(-t26, t138, fma(t29, t137, t142));
+    let t168 = t138 * t151;
+    let t169 = t139 * t150;
+    let t170 = t137 * t153;
+    let t171 = p.m5 * t165;
+    let t172 = p.m5 * t166;
+    let t173 = p.m5 * t167;
+    let t174 = p.m5 * fma(p.d3, t167, fma(t29, t166, t26 * t165));
+    let t175 = fma(-p.d3, t37, t29 * t40);
+    let t176 = fma(-t26, t40, p.d3 * t34);
+    let t177 = fma(-t29, t34, t26 * t37);
+    let t178 = fma(dq6, t34, t137);
+    let t179 = fma(dq6, t37, t138);
+    let t180 = fma(dq6, t40, t139);
+    let t181 = fma(dq6, t175, t140);
+    let t182 = fma(dq6, t176, t141);
+    let t183 = fma(dq6, t177, t142);
+    let t184 = fma(-t37, t180, t40 * t179);
+    let t185 = fma(-t40, t178, t34 * t180);
+    let t186 = fma(-t34, t179, t37 * t178);
+    let t187 = fma(-t37, t183, fma(t40, t182, fma(-t176, t180, t177 * t179)));
+    let t188 = fma(-t40, t181, fma(t34, t183, fma(-t177, t178, t175 * t180)));
+    let t189 = fma(-t34, t182, fma(t37, t181, fma(-t175, t179, t176 * t178)));
+    let t190 = fma(p.r6z, t34, t26);
+    let t191 = fma(p.r6z, t37, t29);
+    let t192 = fma(p.r6z, t40, p.d3);
+    let t193 = fma(p.i6zz * t34, t34, fma(p.i6yy * t42, t42, p.i6xx * t41 * t41));
+    let t194 = fma(p.i6zz * t34, t37, fma(p.i6yy * t42, t44, p.i6xx * t41 * t43));
+    let t195 = fma(p.i6zz * t34, t40, fma(p.i6yy * t42, t46, p.i6xx * t41 * t45));
+    let t196 = fma(p.i6zz * t37, t37, fma(p.i6yy * t44, t44, p.i6xx * t43 * t43));
+    let t197 = fma(p.i6zz * t37, t40, fma(p.i6yy * t44, t46, p.i6xx * t43 * t45));
+    let t198 = fma(p.i6zz * t40, t40, fma(p.i6yy * t46, t46, p.i6xx * t45 * t45));
+    let t199 = p.m6 * t190;
+    let t200 = p.m6 * t191;
+    let t201 = p.m6 * t192;
+    let t202 = p.m6 * fma(t192, t192, fma(t191, t191, t190 * t190));
+    let t203 = fma(-t190, t199, t193) + t202;
+    let t204 = fma(-t191, t199, t194);
+    let t205 = fma(-t192, t199, t195);
+    let t206 = fma(-t191, t200, t196 + t202);
+    let t207 = fma(-t192, t200, t197);
+    let t208 = fma(-t192, t201, t198 + t202);
+    let t209 = fma(-t180, t191, fma(t179, t192, t181));
+    let t210 = fma(-t178, t192, fma(t180, t190, t182));
+    let t211 = fma(-t179, t190, fma(t178, t191, t183));
+    let t212 = t179 * t195;
+    let t213 = t180 * t194;
+    let t214 = t178 * t197;
+    let t215 = p.m6 * t209;
+    let t216 = p.m6 * t210;
+    let t217 = p.m6 * t211;
+    let t218 = p.m6 * fma(t192, t211, fma(t191, t210, t190 * t209));
+    let t219 = fma(-2.0 * t190, t215, fma(2.0, t218, fma(-2.0, t213, 2.0 * t212)));
+    let t0_f = fma(-t180, t196, fma(t179, t197, fma(-t178, t195, t180 * t193)));
+    let t220 = fma(-t190, t216, fma(-t191, t215, t0_f));
+    let t1_f = fma(-t180, t197, fma(t179, t198, fma(-t179, t193, t178 * t194)));
+    let t221 = fma(-t190, t217, fma(-t192, t215, t1_f));
+    let t222 = fma(-2.0 * t191, t216, fma(2.0, t218, fma(-2.0, t214, 2.0 * t213)));
+    let t2_f = fma(-t178, t198, fma(t180, t195, fma(-t179, t194, t178 * t196)));
+    let t223 = fma(-t191, t217, fma(-t192, t216, t2_f));
+    let t224 = fma(-2.0 * t192, t217, fma(2.0, t218, fma(-2.0, t212, 2.0 * t214)));
+    let t3_f = fma(t183, t200, fma(t180, t205, fma(t179, t204, t178 * t203)));
+    let t225 = fma(-t182, t201, t3_f);
+    let t4_f = fma(t181, t201, fma(t180, t207, fma(t179, t206, t178 * t204)));
+    let t226 = fma(-t183, t199, t4_f);
+    let t5_f = fma(t182, t199, fma(t180, t208, fma(t179, t207, t178 * t205)));
+    let t227 = fma(-t181, t200, t5_f);
+    let t228 = fma(t179, t201, fma(-t180, t200, p.m6 * t181));
+    let t229 = fma(t180, t199, fma(-t178, t201, p.m6 * t182));
+    let t230 = fma(t178, t200, fma(-t179, t199, p.m6 * t183));
+    let t6_f = fma(t177, t200, fma(t40, t205, fma(t37, t204, t34 * t203)));
+    let t231 = fma(-t176, t201, t6_f);
+    let t7_f = fma(t175, t201, fma(t40, t207, fma(t37, t206, t34 * t204)));
+    let t232 = fma(-t177, t199, t7_f);
+    let t8_f = fma(t176, t199, fma(t40, t208, fma(t37, t207, t34 * t205)));
+    let t233 = fma(-t175, t200, t8_f);
+    let t234 = fma(t37, t201, fma(-t40, t200, p.m6 * t175));
+    let t235 = fma(t40, t199, fma(-t34, t201, p.m6 * t176));
+    let t236 = fma(t34, t200, fma(-t37, t199, p.m6 * t177));
+    let t237 = t34 * t219;
+    let t238 = t37 * t220;
+    let t239 = t40 * t221;
+    let t240 = t34 * t220;
+    let t241 = t37 * t222;
+    let t242 = t40 * t223;
+    let t243 = t34 * t221;
+    let t244 = t37 * t223;
+    let t245 = t40 * t224;
+    let t246 = t177 * t216;
+    let t247 = t176 * t217;
+    let t248 = t175 * t217;
+    let t249 = t177 * t215;
+    let t250 = t176 * t215;
+    let t251 = t175 * t216;
+    let t252 = t40 * t216;
+    let t253 = t37 * t217;
+    let t254 = t34 * t217;
+    let t255 = t40 * t215;
+    let t256 = t37 * t215;
+    let t257 = t34 * t216;
+    let t258 = t37 * t227;
+    let t259 = t40 * t226;
+    let t260 = t40 * t225;
+    let t261 = t34 * t227;
+    let t262 = t34 * t226;
+    let t263 = t37 * t225;
+    let t264 = t176 * t230;
+    let t265 = t177 * t229;
+    let t266 = t177 * t228;
+    let t267 = t175 * t230;
+    let t268 = t175 * t229;
+    let t269 = t176 * t228;
+    let t270 = t37 * t230;
+    let t271 = t40 * t229;
+    let t272 = t40 * t228;
+    let t273 = t34 * t230;
+    let t274 = t34 * t229;
+    let t275 = t37 * t228;
+    let t9_f = fma(t189, t200, fma(t186, t205, fma(t185, t204, t184 * t203)));
+    let t10_f = fma(0.5, t238, fma(0.5, t237, fma(-t188, t201, t9_f)));
+    let t11_f = fma(-0.5, t247, fma(0.5, t246, fma(0.5, t239, t10_f)));
+    let t12_f = fma(0.5, t264, fma(-0.5, t259, fma(0.5, t258, t11_f)));
+    let t276 = fma(-0.5, t265, t12_f);
+    let t13_f = fma(t187, t201, fma(t186, t207, fma(t185, t206, t184 * t204)));
+    let t14_f = fma(0.5, t241, fma(0.5, t240, fma(-t189, t199, t13_f)));
+    let t15_f = fma(-0.5, t249, fma(0.5, t248, fma(0.5, t242, t14_f)));
+    let t16_f = fma(0.5, t266, fma(-0.5, t261, fma(0.5, t260, t15_f)));
+    let t277 = fma(-0.5, t267, t16_f);
+    let t17_f = fma(t188, t199, fma(t186, t208, fma(t185, t207, t184 * t205)));
+    let t18_f = fma(0.5, t244, fma(0.5, t243, fma(-t187, t200, t17_f)));
+    let t19_f = fma(-0.5, t251, fma(0.5, t250, fma(0.5, t245, t18_f)));
+    let t20_f = fma(0.5, t268, fma(-0.5, t263, fma(0.5, t262, t19_f)));
+    let t278 = fma(-0.5, t269, t20_f);
+    let t21_f = fma(-0.5, t252, fma(t185, t201, fma(-t186, t200, p.m6 * t187)));
+    let t279 = fma(-0.5, t271, fma(0.5, t270, fma(0.5, t253, t21_f)));
+    let t22_f = fma(-0.5, t254, fma(t186, t199, fma(-t184, t201, p.m6 * t188)));
+    let t280 = fma(-0.5, t273, fma(0.5, t272, fma(0.5, t255, t22_f)));
+    let t23_f = fma(-0.5, t256, fma(t184, t200, fma(-t185, t199, p.m6 * t189)));
+    let t281 = fma(-0.5, t275, fma(0.5, t274, fma(0.5, t257, t23_f)));
+    let t24_f = fma(0.5, t246, fma(0.5, t239, fma(0.5, t238, 0.5 * t237)));
+    let t25_f = fma(0.5, t259, fma(-0.5, t258, fma(-0.5, t247, t24_f)));
+    let t282 = fma(0.5, t265, fma(-0.5, t264, t25_f));
+    let t26_f = fma(0.5, t248, fma(0.5, t242, fma(0.5, t241, 0.5 * t240)));
+    let t27_f = fma(0.5, t261, fma(-0.5, t260, fma(-0.5, t249, t26_f)));
+    let t283 = fma(0.5, t267, fma(-0.5, t266, t27_f));
+    let t28_f = fma(0.5, t250, fma(0.5, t245, fma(0.5, t244, 0.5 * t243)));
+    let t29_f = fma(0.5, t263, fma(-0.5, t262, fma(-0.5, t251, t28_f)));
+    let t284 = fma(0.5, t269, fma(-0.5, t268, t29_f));
+    let t285 = fma(0.5, t271, fma(-0.5, t270, fma(-0.5, t252, 0.5 * t253)));
+    let t286 = fma(0.5, t273, fma(-0.5, t272, fma(-0.5, t254, 0.5 * t255)));
+    let t287 = fma(0.5, t275, fma(-0.5, t274, fma(-0.5, t256, 0.5 * t257)));
+    let t288 = p.m5 + p.m6;
+    let t289 = t155 + t199;
+    let t290 = t156 + t200;
+    let t291 = t157 + t201;
+    let t292 = t159 + t203;
+    let t293 = t160 + t204;
+    let t294 = t161 + t205;
+    let t295 = t162 + t206;
+    let t296 = t163 + t207;
+    let t297 = t164 + t208;
+    let t298 = t171 + t215;
+    let t299 = t172 + t216;
+    let t300 = t173 + t217;
+    let t30_f = fma(-t139, t152, fma(t138, t153, fma(-t137, t151, t139 * t149)));
+    let t301 = fma(-t26, t172, fma(-t29, t171, t30_f)) + t220;
+    let t31_f = fma(-t139, t153, fma(t138, t154, fma(-t138, t149, t137 * t150)));
+    let t302 = fma(-t26, t173, fma(-p.d3, t171, t31_f)) + t221;
+    let t303 = fma(-2.0 * t29, t172, fma(2.0, t174, fma(-2.0, t170, 2.0 * t169))) + t222;
+    let t32_f = fma(-t137, t154, fma(t139, t151, fma(-t138, t150, t137 * t152)));
+    let t304 = fma(-t29, t173, fma(-p.d3, t172, t32_f)) + t223;
+    let t305 = fma(-2.0 * p.d3, t173, fma(2.0, t174, fma(-2.0, t168, 2.0 * t170)))
+        + t224;
+    let t33_f = fma(t142, t156, fma(t139, t161, fma(t138, t160, t137 * t159)));
+    let t306 = fma(-t141, t157, t33_f) + t225;
+    let t34_f = fma(t140, t157, fma(t139, t163, fma(t138, t162, t137 * t160)));
+    let t307 = fma(-t142, t155, t34_f) + t226;
+    let t35_f = fma(t141, t155, fma(t139, t164, fma(t138, t163, t137 * t161)));
+    let t308 = fma(-t140, t156, t35_f) + t227;
+    let t309 = fma(t138, t157, fma(-t139, t156, p.m5 * t140)) + t228;
+    let t310 = fma(t139, t155, fma(-t137, t157, p.m5 * t141)) + t229;
+    let t311 = fma(t137, t156, fma(-t138, t155, p.m5 * t142)) + t230;
+    let t36_f = fma(t136, t290, fma(t31, t294, fma(t28, t293, t25 * t292)));
+    let t312 = fma(-t135, t291, t36_f);
+    let t37_f = fma(t134, t291, fma(t31, t296, fma(t28, t295, t25 * t293)));
+    let t313 = fma(-t136, t289, t37_f);
+    let t38_f = fma(t135, t289, fma(t31, t297, fma(t28, t296, t25 * t294)));
+    let t314 = fma(-t134, t290, t38_f);
+    let t315 = fma(t28, t291, fma(-t31, t290, t134 * t288));
+    let t316 = fma(t31, t289, fma(-t25, t291, t135 * t288));
+    let t317 = fma(t25, t290, fma(-t28, t289, t136 * t288));
+    let t318 = t25
+        * (fma(-2.0 * t26, t171, fma(2.0, t174, fma(-2.0, t169, 2.0 * t168))) + t219);
+    let t319 = t28 * t301;
+    let t320 = t31 * t302;
+    let t321 = t25 * t301;
+    let t322 = t28 * t303;
+    let t323 = t31 * t304;
+    let t324 = t25 * t302;
+    let t325 = t28 * t304;
+    let t326 = t31 * t305;
+    let t327 = t136 * t299;
+    let t328 = t135 * t300;
+    let t329 = t134 * t300;
+    let t330 = t136 * t298;
+    let t331 = t135 * t298;
+    let t332 = t134 * t299;
+    let t333 = t31 * t299;
+    let t334 = t28 * t300;
+    let t335 = t25 * t300;
+    let t336 = t31 * t298;
+    let t337 = t28 * t298;
+    let t338 = t25 * t299;
+    let t339 = t28 * t308;
+    let t340 = t31 * t307;
+    let t341 = t31 * t306;
+    let t342 = t25 * t308;
+    let t343 = t25 * t307;
+    let t344 = t28 * t306;
+    let t345 = t135 * t311;
+    let t346 = t136 * t310;
+    let t347 = t136 * t309;
+    let t348 = t134 * t311;
+    let t349 = t134 * t310;
+    let t350 = t135 * t309;
+    let t351 = t28 * t311;
+    let t352 = t31 * t310;
+    let t353 = t31 * t309;
+    let t354 = t25 * t311;
+    let t355 = t25 * t310;
+    let t356 = t28 * t309;
+    let t39_f = fma(t146, t291, fma(t145, t296, fma(t144, t295, t143 * t293)));
+    let t40_f = fma(0.5, t322, fma(0.5, t321, fma(-t148, t289, t39_f)));
+    let t41_f = fma(-0.5, t330, fma(0.5, t329, fma(0.5, t323, t40_f)));
+    let t42_f = fma(0.5, t347, fma(-0.5, t342, fma(0.5, t341, t41_f)));
+    let t357 = fma(-0.5, t348, t42_f);
+    let t43_f = fma(t147, t289, fma(t145, t297, fma(t144, t296, t143 * t294)));
+    let t44_f = fma(0.5, t325, fma(0.5, t324, fma(-t146, t290, t43_f)));
+    let t45_f = fma(-0.5, t332, fma(0.5, t331, fma(0.5, t326, t44_f)));
+    let t46_f = fma(0.5, t349, fma(-0.5, t344, fma(0.5, t343, t45_f)));
+    let t358 = fma(-0.5, t350, t46_f);
+    let t47_f = fma(-0.5, t333, fma(t144, t291, fma(-t145, t290, t146 * t288)));
+    let t359 = fma(-0.5, t352, fma(0.5, t351, fma(0.5, t334, t47_f)));
+    let t48_f = fma(-0.5, t335, fma(t145, t289, fma(-t143, t291, t147 * t288)));
+    let t360 = fma(-0.5, t354, fma(0.5, t353, fma(0.5, t336, t48_f)));
+    let t49_f = fma(0.5, t329, fma(0.5, t323, fma(0.5, t322, 0.5 * t321)));
+    let t50_f = fma(0.5, t342, fma(-0.5, t341, fma(-0.5, t330, t49_f)));
+    let t361 = fma(0.5, t348, fma(-0.5, t347, t50_f));
+    let t51_f = fma(0.5, t331, fma(0.5, t326, fma(0.5, t325, 0.5 * t324)));
+    let t52_f = fma(0.5, t344, fma(-0.5, t343, fma(-0.5, t332, t51_f)));
+    let t362 = fma(0.5, t350, fma(-0.5, t349, t52_f));
+    let t363 = fma(0.5, t352, fma(-0.5, t351, fma(-0.5, t333, 0.5 * t334)));
+    let t364 = fma(0.5, t354, fma(-0.5, t353, fma(-0.5, t335, 0.5 * t336)));
+    let t365 = p.m4 + t288;
+    let t366 = t115 + t289;
+    let t367 = t116 + t290;
+    let t368 = t117 + t291;
+    let t369 = t121 + t293;
+    let t370 = t122 + t294;
+    let t371 = t123 + t295;
+    let t372 = t124 + t296;
+    let t373 = t125 + t297;
+    let t374 = t130 + t298;
+    let t375 = t131 + t299;
+    let t376 = t132 + t300;
+    let t377 = fma(-2.0 * t108, t131, fma(2.0, t133, fma(-2.0, t129, 2.0 * t71 * t110)))
+        + t303;
+    let t53_f = fma(-t96, t114, fma(t71, t111, fma(-t97, t110, t96 * t112)));
+    let t378 = fma(-t108, t132, fma(-p.d3, t131, t53_f)) + t304;
+    let t54_f = fma(t100, t116, fma(t71, t122, fma(t97, t121, t96 * t120)));
+    let t379 = fma(-t99, t117, t54_f) + t306;
+    let t380 = fma(t97, t117, fma(-t71, t116, p.m4 * t98)) + t309;
+    let t381 = fma(t71, t115, fma(-t96, t117, p.m4 * t99)) + t310;
+    let t382 = fma(t96, t116, fma(-t97, t115, p.m4 * t100)) + t311;
+    let t383 = fma(-t94, t368, fma(t95, t367, fma(t22, t369, t19 * (t120 + t292))));
+    let t384 = fma(-t95, t366, fma(t93, t368, fma(t22, t371, t19 * t369)));
+    let t385 = fma(-t93, t367, fma(t94, t366, fma(t22, t372, t19 * t370)));
+    let t386 = fma(t22, t368, t93 * t365);
+    let t387 = fma(-t19, t368, t94 * t365);
+    let t388 = fma(t19, t367, fma(-t22, t366, t95 * t365));
+    let t55_f = fma(-t71, t112, fma(t97, t113, fma(-t96, t111, t71 * t109)));
+    let t389 = t19 * (fma(-t107, t131, fma(-t108, t130, t55_f)) + t301);
+    let t390 = t22 * t377;
+    let t56_f = fma(-t71, t113, fma(t97, t114, fma(-t97, t109, t96 * t110)));
+    let t391 = t19 * (fma(-t107, t132, fma(-p.d3, t130, t56_f)) + t302);
+    let t392 = t22 * t378;
+    let t393 = t93 * t376;
+    let t394 = t95 * t374;
+    let t395 = t94 * t374;
+    let t396 = t93 * t375;
+    let t397 = t22 * t376;
+    let t398 = t19 * t376;
+    let t57_f = fma(t99, t115, fma(t71, t125, fma(t97, t124, t96 * t122)));
+    let t399 = t19 * (fma(-t98, t116, t57_f) + t308);
+    let t58_f = fma(t98, t117, fma(t71, t124, fma(t97, t123, t96 * t121)));
+    let t400 = t19 * (fma(-t100, t115, t58_f) + t307);
+    let t401 = t22 * t379;
+    let t402 = t95 * t380;
+    let t403 = t93 * t382;
+    let t404 = t93 * t381;
+    let t405 = t94 * t380;
+    let t406 = t22 * t382;
+    let t407 = t19 * t382;
+    let t59_f = fma(t105, t366, fma(t103, t373, fma(t102, t372, t101 * t370)));
+    let t60_f = fma(0.5, t392, fma(0.5, t391, fma(-t104, t367, t59_f)));
+    let t61_f = fma(0.5, t400, fma(-0.5, t396, fma(0.5, t395, t60_f)));
+    let t408 = fma(-0.5, t405, fma(0.5, t404, fma(-0.5, t401, t61_f)));
+    let t62_f = fma(-0.5, t396, fma(0.5, t395, fma(0.5, t392, 0.5 * t391)));
+    let t63_f = fma(-0.5, t404, fma(0.5, t401, fma(-0.5, t400, t62_f)));
+    let t409 = fma(0.5, t405, t63_f);
+    let t410 = p.m3 + t365;
+    let t411 = t81 + t366;
+    let t412 = t82 + t367;
+    let t413 = t83 + t368;
+    let t414 = t85 + t369;
+    let t415 = t86 + t370;
+    let t416 = -t79 * t82 + t372;
+    let t417 = fma(-t79, t83, p.i3yy + t84) + t373;
+    let t418 = fma(p.m3, t87, t374);
+    let t419 = t90 + t375;
+    let t420 = fma(-t78, t91, fma(-t79, t90, -dq1 * t80)) + t378;
+    let t421 = fma(-2.0 * t79, t91, 2.0 * t92)
+        + (fma(-2.0 * p.d3, t132, fma(2.0, t133, fma(-2.0 * t97, t111, 2.0 * t129)))
+            + t305);
+    let t422 = fma(-t73, t83, fma(t71, t86, dq1 * t85)) + t379;
+    let t423 = fma(dq1, t83, fma(-t71, t82, p.m3 * t72)) + t380;
+    let t424 = fma(t71, t81, p.m3 * t73) + t381;
+    let t425 = fma(-t15, t412, fma(t70, t411, t417));
+    let t426 = fma(t15, t410, -t412);
+    let t427 = fma(t70, t410, t411);
+    let t428 = t15 * (t91 + t376);
+    let t429 = t70 * t418;
+    let t430 = t15 * t419;
+    let t431 = t15 * (-dq1 * t81 + t382);
+    let t432 = t15 * t424;
+    let t433 = t70 * t423;
+    let t64_f = fma(-0.5, t432, fma(-0.5, t430, fma(0.5, t429, 0.5 * t421)));
+    let t434 = fma(0.5, t433, t64_f);
+    let t435 = fma(-t58, t68, fma(-p.r2z, t67, -dq1 * t59)) + t420;
+    let t436 = fma(dq2, t64, dq1 * t63) + t422;
+    let t437 = p.i1yy
+        + (fma(-t58, t61, fma(p.i2yy * t11, t11, p.i2xx * t14 * t14) + t62)
+            + (fma(-t78, t82, fma(p.i3zz * t22, t22, p.i3xx * t21 * t21) + t84) + t371));
+    let t438 = dq1 * fma(-t70, t413, t415);
+    let t439 = dq1 * t383;
+    let t440 = dq1 * t312;
+    let t441 = dq1 * t231;
+    let t442 = 1.0 / t437;
+    let t443 = (-p.r2z * t61 + t416) * t442;
+    let t444 = fma(t15, t413, t416) * t442;
+    let t445 = t384 * t442;
+    let t446 = t313 * t442;
+    let t447 = t232 * t442;
+    let t448 = fma(-t437 * t443, t443, fma(-p.r2z, p.m2 * p.r2z, p.i2zz + t62) + t417);
+    let t449 = 1.0 / t448;
+    let t450 = t449 * fma(-t437 * t443, t444, t425);
+    let t451 = t449 * fma(-t437 * t443, t445, t385);
+    let t452 = t449 * fma(-t437 * t443, t446, t314);
+    let t453 = t449 * fma(-t437 * t443, t447, t233);
+    let t65_f = fma(-t437 * t444, t444, fma(t70, t427, fma(t15, t426, t425)));
+    let t454 = fma(-t448 * t450, t450, t65_f);
+    let t455 = 1.0 / t454;
+    let t66_f = fma(-t437 * t444, t445, fma(t70, t387, fma(t15, t386, t385)));
+    let t456 = t455 * fma(-t448 * t450, t451, t66_f);
+    let t67_f = fma(-t437 * t444, t446, fma(t70, t316, fma(t15, t315, t314)));
+    let t457 = t455 * fma(-t448 * t450, t452, t67_f);
+    let t458 = t455 * fma(-t448 * t450, t453, fma(-t437 * t444, t447, p.i6zz * t5 * t7));
+    let t68_f = fma(t94, t387, fma(t93, t386, fma(t22, t384, t19 * t383)));
+    let t69_f = fma(-t448 * t451, t451, fma(-t437 * t445, t445, fma(t95, t388, t68_f)));
+    let t459 = fma(-t454 * t456, t456, t69_f);
+    let t460 = 1.0 / t459;
+    let t461 = t460
+        * fma(
+            -t454 * t456,
+            t457,
             fma(
-                2.0 * t7,
-                t106,
-                p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t50 - t51
-                    + t67 - t84 + t105,
-            ),
-        ),
-    );
-    let t109 = fma(p.m3, t82 - t39, t0_f);
-    let t110 = t2 * t97;
-    let t111 = fma(p.a2, t95, fma(2.0, t110, t3 * t109));
-    let t112 = fma(t1, t111, t0 * t101);
-    let t113 = t2 * t100;
-    let t114 = p.m2 * p.r2x;
-    let t115 = p.r2x * p.r2x;
-    let t116 = fma(
-        p.m2,
-        t36 - t115,
-        fma(
-            p.a2,
-            fma(-2.0, t114, fma(p.a2, -p.m2 - p.m3 - p.m4 - p.m5 - p.m6, 2.0 * t113)),
-            fma(
-                2.0,
-                t72,
-                p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
-                    - p.i6zz + t50 + t51 + t53 + t66,
-            ) + t76 + t81 + t83 + t84,
-        ),
-    );
-    let t117 = fma(t6, t54, t88);
-    let t118 = t4 * t117;
-    let t119 = t5 * t8 * t9 * t64;
-    let t120 = t118 + t119;
-    let t121 = t7 * t120;
-    let t122 = t108 - t79 - t80 - t94;
-    let t123 = t2 * t122;
-    let t124 = p.m2 * p.r2y;
-    let t125 = p.a3 * t122;
-    let t126 = fma(-p.m2 * p.r2x, p.r2y, fma(p.a2, t123 - t124, t121 - t96) + t125);
-    let t127 = fma(2.0 * t0, t126, fma(t1, t116, 2.0 * t3 * t112));
-    let t128 = t3 * t85;
-    let t129 = t121 - t96 + t125;
-    let t130 = fma(2.0 * p.a2, t122, fma(2.0 * t2, t129, t128));
-    let t131 = t75 - t99 + t107;
-    let t132 = t2 * t131;
-    let t133 = p.a2 * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6);
-    let t134 = p.m6 * p.r6z * (t40 - t41);
-    let t135 = fma(2.0, t134, t55);
-    let t136 = t4 * t62;
-    let t137 = t5 * t6 * t8 * t9 * t91;
-    let t138 = fma(2.0, t137, t136 - t49);
-    let t139 = fma(
-        p.m3 * p.r3y,
-        t38,
-        fma(p.d3, t100, fma(t5, t138, t6 * t8 * t9 * t64)),
-    );
-    let t140 = t2 * t139;
-    let t141 = t5 * t117;
-    let t142 = t4 * t8 * t9 * t91;
-    let t143 = t141 + t142;
-    let t144 = p.m3 * p.r3y * p.r3z;
-    let t145 = fma(p.d3, t95, t7 * t143) - t144;
-    let t146 = fma(
-        -p.m2 * p.r2x,
-        p.r2z,
-        fma(
-            p.a2,
-            fma(-p.m6 * p.r6z * t5, t7, fma(p.m3, p.r3y, fma(-p.m2, p.r2z, p.d3 * t73))),
-            fma(t3, t145, t140),
-        ),
-    );
-    let t147 = t3 * t139;
-    let t148 = t5 * t89;
-    let t149 = t4 * t8 * t9 * t64;
-    let t150 = t148 + t149;
-    let t151 = t7 * t150;
-    let t152 = fma(p.d3, t122, t144 + t151);
-    let t153 = fma(-p.m2 * p.r2y, p.r2z, fma(t2, t152, t147));
-    let t154 = fma(-p.a3 * p.m6, p.r6z, t4 * t7 * t54);
-    let t155 = t3 * t154;
-    let t156 = fma(t2, t89, t155);
-    let t157 = t2 * t154;
-    let t158 = fma(t3, t117, t157);
-    let t159 = fma(t1, t158, t0 * t156);
-    let t160 = fma(t1 * t2, t61, t0 * t3 * t61);
-    let t161 = fma(p.i6yy, -t12 - t13, p.i6xx * t14);
-    let t162 = fma(2.0 * t5 * t6 * t8 * t9, t161, fma(t4, t160, t7 * t159));
-    let t163 = t3 * t100;
-    let t164 = t123 + t163;
-    let t165 = fma(t3, t95, t113);
-    let t166 = t24 - t25;
-    let t167 = fma(t1, t166, t29);
-    let t168 = t18 + t19;
-    let t169 = fma(t0, t168, t30);
-    let t170 = fma(p.i6yy, t169, p.i6xx * t167);
-    let t171 = t3 * t38;
-    let t172 = p.r3z * t2;
-    let t173 = t171 + t172;
-    let t174 = fma(-p.r3z, t3, t2 * t38);
-    let t175 = t3 * t120;
-    let t176 = t55 + t134;
-    let t177 = fma(-p.a2 * p.m6 * p.r6z, t4, fma(t2, t176, t175));
-    let t178 = t2 * t120;
-    let t179 = fma(p.m6 * p.r6z, t41 - t40, t69);
-    let t180 = fma(t3, t179, t178);
-    let t181 = fma(t1, t180, t0 * t177);
-    let t182 = p.i4yy + p.i5zz + p.i6zz;
-    let t183 = -p.i4yy - p.i5zz - p.i6zz;
-    let t184 = p.i6yy * t52;
-    let t185 = fma(p.m6 * p.r6z, fma(p.d4, t6, p.r6z), p.i5yy + t47) + t184;
-    let t186 = t3 * t185;
-    let t187 = fma(-p.a3, t2, -p.a2);
-    let t188 = fma(p.m6 * p.r6z * t6, t187, t186);
-    let t189 = fma(p.a3 * p.m6 * p.r6z * t3, t6, t2 * t185);
-    let t190 = fma(t1, t189, t0 * t188);
-    let t191 = -t21 - t22;
-    let t192 = t16 - t15;
-    let t193 = t1 * t192;
-    let t194 = fma(t0, t191, t193);
-    let t195 = fma(p.i6yy, t32, p.i6xx * t194);
-    let t196 = t0 * t192;
-    let t197 = t28 + t196;
-    let t198 = t3 * t122;
-    let t199 = p.a3 * (fma(-2.0, t99, 2.0 * t75) + t107);
-    let t200 = p.m3 * (t39 + t82);
-    let t201 = t132 + t198;
-    let t202 = fma(p.m6 * p.r6z, t37 - p.d4, t87);
-    let t203 = fma(t5, t202, t149);
-    let t204 = fma(p.m6 * p.r6z, fma(t6, t42, p.r6z), p.i5yy + t47 + t184);
-    let t205 = fma(-p.a2, t2, -p.a3);
-    let t206 = t7 * t8 * t9 * t64;
-    let t207 = t0 * t127;
-    let t208 = t1
-        * fma(-2.0 * t1, t126, fma(t0, t116, 2.0 * t3 * fma(-t1, t101, t0 * t111)));
-    let t209 = t1
-        * fma(
-            -2.0 * p.a2 * t0 * t3,
-            t122,
-            fma(
-                -2.0 * p.a2 * t1 * t3,
-                t100,
-                fma(
-                    2.0 * t3,
-                    fma(t1, fma(-2.0, t98, t2 * t109), t0 * fma(2.0, t110, -t128)),
-                    2.0 * t2 * t112,
-                ),
-            ),
-        );
-    let t210 = t2 * t130;
-    let t211 = t3 * fma(-2.0 * t3, t129, t86);
-    let t212 = t3 * t131;
-    let t213 = p.a2 * t3 * t131;
-    let t214 = t4 * t65;
-    let t215 = t5 * fma(-2.0 * t5 * t6 * t8 * t9, t64, t136);
-    let t216 = p.a3 * p.m6 * p.r6z * t5 * t7;
-    let t217 = fma(-2.0, t216, t214 + t215);
-    let t218 = t142 - t148;
-    let t219 = t4 * t104;
-    let t220 = t5 * fma(-2.0, t137, t4 * t102);
-    let t221 = p.a2 * p.m6 * p.r6z * t2 * t5 * t7;
-    let t222 = t149 - t141;
-    let t223 = t1
-        * fma(
-            2.0 * t0 * t7,
-            t222,
-            fma(
-                t1,
-                fma(-2.0, t221, fma(-2.0, t216, t214 + t215)),
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(2.0 * t2 * t7, t218, t3 * (fma(2.0, t216, t219) + t220)),
-                        t0
-                            * fma(
-                                -p.a2 * p.m6 * p.r6z * t5,
-                                t7,
-                                fma(2.0 * t3 * t7, t218, t2 * t217),
-                            ),
-                    ),
-            ),
-        );
-    let t224 = t3 * fma(2.0 * t2 * t7, t222, t3 * t217);
-    let t225 = p.m6 * p.r6z * t7 * t45;
-    let t226 = t6 * t7 * t54;
-    let t227 = t5 * fma(-2.0 * t4 * t7 * t8 * t9, t64, 2.0 * t5 * t6 * t7 * t54);
-    let t228 = t6 * t71;
-    let t229 = t6 * t7 * t68;
-    let t230 = p.d4 * p.m6 * p.r6z * t7;
-    let t231 = fma(-2.0, t230, fma(2.0, t229, fma(2.0, t228, t227)));
-    let t232 = fma(-t4 * t7 * t7, t68, fma(t6, t93, -t49));
-    let t233 = t5 * fma(-2.0 * t4 * t7 * t8 * t9, t91, 2.0 * t5 * t6 * t7 * t68);
-    let t234 = p.a2 * p.m6 * p.r6z * t7;
-    let t235 = p.m6 * p.r6z * t2 * t4 * t6;
-    let t236 = p.a2 * p.m6 * p.r6z * t2 * t4 * t6;
-    let t237 = t6 * t120;
-    let t238 = t4 * t7 * t7 * t54;
-    let t1_f = fma(-2.0, t230, fma(2.0, t229, fma(2.0, t228, t227)));
-    let t239 = t1
-        * fma(
-            2.0 * t0,
-            fma(p.a2 * p.m6 * p.r6z * t2, t7, t49 + t237 - t238),
-            fma(
-                t1,
-                fma(2.0, t236, t1_f),
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(
-                            2.0 * t2,
-                            t232,
-                            t3 * fma(2.0 * t6, t106, fma(2.0, t230, 2.0 * t226) + t233),
-                        ) - t234,
-                        t0
-                            * fma(
-                                p.a2 * p.m6 * p.r6z * t4,
-                                t6,
-                                fma(2.0 * t3, t232, t2 * t231),
-                            ),
-                    ),
-            ),
-        );
-    let t240 = t3 * fma(2.0 * t2, t49 + t237 - t238, fma(t3, t231, 2.0 * t234));
-    let t241 = t6 * t135;
-    let t242 = p.i6yy * t8 * t9;
-    let t243 = p.i6xx * t8 * t9;
-    let t244 = fma(-2.0, t243, 2.0 * t242);
-    let t245 = t7 * t7 * t244;
-    let t246 = fma(-4.0, t242, 4.0 * t243) + t245;
-    let t247 = fma(-2.0, t242, 2.0 * t243);
-    let t248 = t7 * t7 * t247;
-    let t249 = fma(
-        2.0,
-        t248,
-        fma(
-            t5,
-            fma(
-                2.0 * t4 * t6 * t8 * t8,
-                t64,
-                fma(-2.0 * t4 * t6 * t9 * t9, t64, t5 * t246),
-            ),
-            fma(-2.0, t243, 2.0 * t242),
-        ),
-    );
-    let t250 = fma(t5 * t8 * t8, t91, fma(-t5 * t9 * t9, t91, t4 * t6 * t247));
-    let t251 = t5
-        * fma(
-            2.0 * t4 * t6 * t8 * t8,
-            t91,
-            fma(-2.0 * t4 * t6 * t9 * t9, t91, t5 * (fma(-4.0, t243, 4.0 * t242) + t248)),
-        );
-    let t252 = fma(t5 * t8 * t8, t64, fma(-t5 * t9 * t9, t64, t4 * t6 * t244));
-    let t253 = t1
-        * fma(
-            2.0 * t0 * t7,
-            t252,
-            fma(
-                t1,
-                t249,
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(
-                            2.0 * t2 * t7,
-                            t250,
-                            t3 * (fma(2.0, t245, fma(-2.0, t242, 2.0 * t243)) + t251),
-                        ),
-                        t0 * fma(2.0 * t3 * t7, t250, t2 * t249),
-                    ),
-            ),
-        );
-    let t254 = t3 * fma(2.0 * t2 * t7, t252, t3 * t249);
-    let t255 = t1 * fma(t2, t145, -t147);
-    let t256 = t0 * fma(-t3, t152, t140);
-    let t257 = fma(
-        -p.d3 * p.m6 * p.r6z * t5,
-        t7,
-        fma(t5, fma(2.0, t103, -t63), t4 * t138),
-    );
-    let t258 = t1
-        * fma(-p.a2 * p.m6 * p.r6z * t4, t7, fma(t3 * t7, t118 - t92, t2 * t257));
-    let t259 = t90 - t119;
-    let t260 = t0 * fma(t2 * t7, t259, t3 * t257);
-    let t261 = p.a3 * p.m6 * p.r6z * t6;
-    let t262 = t5 * t7 * t8 * t9 * t91;
-    let t263 = fma(
-        p.d3 * p.m6 * p.r6z * t4,
-        t6,
-        fma(t5, fma(-2.0, t262, fma(2.0 * t4 * t6 * t7, t54, -t261)), -t206),
-    );
-    let t264 = p.d3 * p.m6 * p.r6z * t7;
-    let t265 = t1
-        * fma(
-            -p.a2 * p.m6 * p.r6z * t5,
-            t6,
-            fma(t3, fma(-t5 * t7 * t7, t54, t6 * t143) - t264, t2 * t263),
-        );
-    let t266 = t6 * t150;
-    let t267 = t5 * t7 * t7 * t68;
-    let t268 = t0 * fma(t2, t264 + t266 - t267, t3 * t263);
-    let t269 = t5 * t6 * t9 * t9 * t91;
-    let t270 = t5 * t6 * t8 * t8 * t91;
-    let t271 = fma(
-        t5,
-        fma(2.0, t270, fma(-2.0, t269, t4 * t246)),
-        fma(-t6 * t9 * t9, t64, t6 * t8 * t8 * t64),
-    );
-    let t272 = t1
-        * fma(
-            t3 * t7,
-            fma(t4 * t8 * t8, t91, fma(-t4 * t9 * t9, t91, t5 * t6 * t244)),
-            t2 * t271,
-        );
-    let t273 = fma(t4 * t8 * t8, t64, fma(-t4 * t9 * t9, t64, t5 * t6 * t247));
-    let t274 = t7 * t273;
-    let t275 = t0 * fma(t2 * t7, t273, t3 * t271);
-    let t276 = t4 * fma(-t1 * t3, t61, t0 * t2 * t61);
-    let t277 = t5 * t6 * t8 * t9 * fma(p.i6yy, t11 - t10, p.i6xx * (t10 - t11));
-    let t278 = t5 * fma(2.0, t277, fma(t7, fma(-t1, t156, t0 * t158), t276));
-    let t279 = t1 * t164;
-    let t280 = p.d3 * fma(t0, t165, -t279);
-    let t281 = t0 * t166;
-    let t282 = t1 * t168;
-    let t283 = t8 * t9 * fma(p.i6yy, t34 - t282, p.i6xx * (t281 - t33));
-    let t284 = t0 * t174;
-    let t285 = p.m3 * p.r3y * fma(-t1, t173, t284);
-    let t286 = t8 * t9 * fma(p.i6yy, t35, p.i6xx * (t281 + t282));
-    let t287 = t4 * t162;
-    let t288 = t5
-        * fma(
-            2.0 * t4 * t6 * t8 * t9,
-            t161,
-            fma(-t5, t160, t7 * fma(-t1 * t2 * t5 * t7, t54, -t0 * t3 * t5 * t7 * t54)),
-        );
-    let t289 = p.d3
-        * fma(-p.m6 * p.r6z * t1 * t2 * t5, t7, -p.m6 * p.r6z * t0 * t3 * t5 * t7);
-    let t290 = t0 * t2 * t5 * t7;
-    let t291 = t1 * t3 * t5 * t7;
-    let t292 = t8 * t9 * fma(p.i6yy, t291 - t290, p.i6xx * (t290 - t291));
-    let t293 = t5
-        * fma(
-            -2.0 * t5 * t7 * t8 * t9,
-            t161,
-            fma(
-                t7,
-                fma(
-                    t1,
-                    fma(-t3 * t7, t54, t2 * t4 * t6 * t54),
-                    t0 * fma(-t2 * t7, t68, t3 * t4 * t6 * t54),
-                ),
-                t6 * t159,
-            ),
-        );
-    let t294 = p.m6 * p.r6z * t3 * t7;
-    let t295 = p.d3
-        * fma(
-            t1,
-            t235 - t294,
-            t0 * fma(p.m6 * p.r6z * t3 * t4, t6, p.m6 * p.r6z * t2 * t7),
-        );
-    let t296 = t1 * t191;
-    let t297 = fma(-4.0, t242, 4.0 * t243);
-    let t298 = t5
-        * fma(
-            2.0 * t5 * t6 * t8 * t8,
-            t161,
-            fma(
-                -2.0 * t5 * t6 * t9 * t9,
-                t161,
-                fma(
-                    t4,
-                    fma(t1 * t2, t297, t0 * t3 * t297),
-                    t7
-                        * fma(
-                            t1,
-                            fma(t3 * t6, t244, t2 * t4 * t7 * t244),
-                            t0 * fma(t3 * t4 * t7, t244, t2 * t6 * t247),
-                        ),
-                ),
-            ),
-        );
-    let t299 = t9 * t9 * t170;
-    let t300 = t8 * t8 * t170;
-    let t301 = t7 * fma(-t1, t177, t0 * t180);
-    let t302 = t1 * t2 * t182;
-    let t303 = t0 * t3 * t183;
-    let t304 = t7 * fma(t1, fma(t2, t179, -t175), t0 * fma(-t3, t176, t178));
-    let t305 = t0 * t3 * t182;
-    let t306 = t1 * t2 * t183;
-    let t307 = t6 * t181;
-    let t308 = t7
-        * fma(
-            t1,
-            fma(-t2 * t4 * t7, t54, t3 * t6 * t68),
-            t0 * fma(-t3 * t4 * t7, t54, t2 * t6 * t54),
-        );
-    let t309 = t7
-        * fma(t1, fma(t3 * t7, t247, t2 * t252), t0 * fma(t2 * t7, t244, t3 * t252));
-    let t310 = t0 * t189;
-    let t311 = t5 * fma(-t1, t188, t310);
-    let t312 = t8 * t9 * fma(p.i6yy, t27 - t28, p.i6xx * (t196 - t296));
-    let t313 = p.d3 * p.m6 * p.r6z * (t31 - t193);
-    let t314 = t5 * fma(t1, fma(p.a3 * p.m6 * p.r6z * t2, t6, -t186), t310);
-    let t315 = p.d3 * p.m6 * p.r6z * t32;
-    let t316 = t4 * t190;
-    let t317 = t0 * t3 * t5 * t6;
-    let t318 = t1 * t2 * t5 * t6;
-    let t319 = t8 * t9 * fma(p.i6yy, -t317 - t318, p.i6xx * (t317 + t318));
-    let t320 = p.d3 * p.m6 * p.r6z * fma(-t1 * t3 * t5, t6, t0 * t2 * t5 * t6);
-    let t321 = t5 * fma(t1 * t2, t247, t0 * t3 * t247);
-    let t322 = t9 * t9 * t195;
-    let t323 = t8 * t8 * t195;
-    let t324 = p.i6zz * (t29 - t30);
-    let t325 = p.i6zz * t167;
-    let t326 = p.i6zz * fma(t0 * t3 * t5, t7, t1 * t2 * t5 * t7);
-    let t327 = p.i6zz * t194;
-    let t328 = fma(-2.0, t212, 2.0 * t123);
-    let t329 = p.a2 * fma(-2.0, t235, 2.0 * t294);
-    let t330 = p.a3 * p.m6 * p.r6z * t4 * t6;
-    let t331 = p.a2 * (t294 - t235);
-    let t332 = t6 * t203;
-    let t333 = p.a2 * p.m6 * p.r6z * t3 * t7;
-    let t334 = t5 * t204;
-    let t335 = t4 * t247;
-    let t336 = p.i6zz * t4 * t7;
-    let t337 = p.i6zz * t5 * t6;
-    let t338 = t5 * t185;
-    let t339 = t7 * t9 * t9 * t64;
-    let t340 = t7 * t8 * t8 * t64;
-    let t341 = p.i6zz * t7;
-    let t342 = fma(0.5, t208, 0.5 * t207);
-    let t343 = fma(0.5, t211, fma(0.5, t210, 0.5 * t209)) - t213;
-    let t344 = fma(0.5, t224, fma(0.5, t223, t221)) + t225;
-    let t2_f = fma(0.5, t240, fma(0.5, t239, fma(0.5, t226, -t236)));
-    let t345 = fma(0.5, t241, t2_f);
-    let t346 = fma(0.5, t254, fma(0.5, t253, 0.5 * t245));
-    let t3_f = fma(0.5, t280, fma(0.5, t278, fma(0.5, t256, 0.5 * t255)));
-    let t347 = fma(0.5, t285, fma(0.5, t283, t3_f));
-    let t4_f = fma(-0.5, t302, fma(0.5, t301, fma(0.5, t260, 0.5 * t258)));
-    let t348 = fma(0.5, t303, t4_f);
-    let t5_f = fma(0.5, t312, fma(0.5, t311, fma(0.5, t268, 0.5 * t265)));
-    let t349 = fma(0.5, t313, t5_f);
-    let t350 = fma(0.5, t324, fma(0.5, t275, 0.5 * t272));
-    let t6_f = fma(0.5, t292, fma(0.5, t289, fma(0.5, t288, 0.5 * t287)));
-    let t351 = fma(0.5, t306, fma(-0.5, t305, fma(0.5, t304, t6_f)));
-    let t7_f = fma(
-        0.5,
-        t314,
-        fma(t8 * t9, fma(p.i6yy, t27 + t296, p.i6xx * t197), fma(0.5, t295, 0.5 * t293)),
-    );
-    let t352 = fma(0.5, t315, t7_f);
-    let t353 = fma(0.5, t325, fma(0.5, t300, fma(-0.5, t299, 0.5 * t298)));
-    let t8_f = fma(0.5, t319, fma(0.5, t316, fma(0.5, t308, 0.5 * t307)));
-    let t354 = fma(0.5, t320, t8_f);
-    let t355 = fma(0.5, t326, 0.5 * t309);
-    let t356 = fma(0.5, t327, fma(0.5, t323, fma(-0.5, t322, 0.5 * t321)));
-    let t9_f = fma(-0.5, t280, fma(-0.5, t278, fma(0.5, t256, 0.5 * t255)));
-    let t357 = fma(-0.5, t285, fma(-0.5, t283, t9_f));
-    let t10_f = fma(0.5, t302, fma(-0.5, t301, fma(0.5, t260, 0.5 * t258)));
-    let t358 = fma(-0.5, t303, t10_f);
-    let t11_f = fma(-0.5, t312, fma(-0.5, t311, fma(0.5, t268, 0.5 * t265)));
-    let t359 = fma(-0.5, t313, t11_f);
-    let t360 = fma(-0.5, t324, fma(0.5, t275, 0.5 * t272));
-    let t361 = fma(0.5, t220, fma(0.5, t219, t216)) + t221;
-    let t362 = dq4 * t361;
-    let t363 = fma(0.5, t329, fma(0.5, t233, -t230)) - t330;
-    let t364 = fma(0.5, t251, t243 - t242);
-    let t365 = dq6 * t364;
-    let t366 = dq2 * p.a2 * t328;
-    let t12_f = fma(0.5, t331, fma(-0.5, t236, fma(0.5, t233, -t230)) - t330);
-    let t367 = fma(0.5, t333, t12_f);
-    let t368 = fma(-0.5, t334, fma(0.5, t332, fma(-0.5, t267, 0.5 * t103)));
-    let t369 = fma(0.5, t336, 0.5 * t274);
-    let t370 = dq6 * t369;
-    let t371 = fma(0.5, t337, fma(0.5, t335, fma(-0.5, t269, 0.5 * t270)));
-    let t372 = dq6 * t371;
-    let t373 = dq2 * t364;
-    let t374 = dq3 * t364;
-    let t375 = dq4 * t369;
-    let t376 = dq5 * t371;
-    let t13_f = fma(0.5, t280, fma(-0.5, t256, fma(-0.5, t255, 0.5 * t278)));
-    let t377 = fma(0.5, t285, fma(0.5, t283, t13_f));
-    let t14_f = fma(0.5, t292, fma(0.5, t289, fma(0.5, t288, 0.5 * t287)));
-    let t378 = fma(-0.5, t306, fma(0.5, t305, fma(-0.5, t304, t14_f)));
-    let t379 = fma(-0.5, t315, fma(-0.5, t314, fma(0.5, t295, 0.5 * t293)));
-    let t380 = fma(-0.5, t325, fma(0.5, t300, fma(-0.5, t299, 0.5 * t298)));
-    let t381 = fma(0.5, t220, fma(0.5, t219, t216));
-    let t382 = dq4 * t381;
-    let t15_f = fma(0.5, t331, fma(0.5, t236, fma(0.5, t233, -t230)) - t330);
-    let t383 = fma(-0.5, t333, t15_f);
-    let t384 = fma(0.5, t233, -t230) - t330;
-    let t385 = fma(-0.5, t338, fma(-0.5, t267, fma(0.5, t266, 0.5 * t103)));
-    let t16_f = fma(-0.5, t302, fma(-0.5, t260, fma(-0.5, t258, 0.5 * t301)));
-    let t386 = fma(0.5, t303, t16_f);
-    let t17_f = fma(-0.5, t289, fma(-0.5, t288, fma(-0.5, t287, 0.5 * t304)));
-    let t387 = fma(0.5, t306, fma(-0.5, t305, fma(-0.5, t292, t17_f)));
-    let t18_f = fma(-0.5, t319, fma(-0.5, t316, fma(0.5, t308, 0.5 * t307)));
-    let t388 = fma(-0.5, t320, t18_f);
-    let t389 = fma(-0.5, t326, 0.5 * t309);
-    let t390 = fma(-0.5, t220, fma(-0.5, t219, -t216));
-    let t391 = dq3 * t390;
-    let t392 = fma(0.5, t334, fma(-0.5, t267, fma(-0.5, t103, 0.5 * t332)));
-    let t393 = fma(-0.5, t336, 0.5 * t274);
-    let t394 = dq6 * t393;
-    let t395 = fma(0.5, t338, fma(-0.5, t267, fma(-0.5, t103, 0.5 * t266)));
-    let t396 = dq4 * t6 * t7 * t54;
-    let t397 = fma(-0.5, t341, fma(-0.5, t339, 0.5 * t340));
-    let t398 = dq4 * t7 * t7 * t244;
-    let t19_f = fma(0.5, t312, fma(-0.5, t268, fma(-0.5, t265, 0.5 * t311)));
-    let t399 = fma(0.5, t313, t19_f);
-    let t400 = fma(0.5, t315, fma(-0.5, t295, fma(-0.5, t293, 0.5 * t314)));
-    let t20_f = fma(0.5, t319, fma(-0.5, t308, fma(-0.5, t307, 0.5 * t316)));
-    let t401 = fma(0.5, t320, t20_f);
-    let t402 = fma(-0.5, t327, fma(0.5, t323, fma(-0.5, t322, 0.5 * t321)));
-    let t21_f = fma(-0.5, t331, fma(-0.5, t236, fma(-0.5, t233, t230)) + t330);
-    let t403 = fma(0.5, t333, t21_f);
-    let t404 = fma(-0.5, t334, fma(-0.5, t332, fma(0.5, t267, 0.5 * t103)));
-    let t405 = fma(-0.5, t337, fma(0.5, t335, fma(-0.5, t269, 0.5 * t270)));
-    let t406 = dq6 * t405;
-    let t407 = fma(-0.5, t338, fma(0.5, t267, fma(-0.5, t266, 0.5 * t103)));
-    let t408 = fma(0.5, t341, fma(-0.5, t339, 0.5 * t340));
-    let t409 = t243 - t242;
-    let t410 = fma(-0.5, t275, fma(-0.5, t272, 0.5 * t324));
-    let t411 = fma(0.5, t325, fma(-0.5, t300, fma(-0.5, t298, 0.5 * t299)));
-    let t412 = fma(-0.5, t309, 0.5 * t326);
-    let t413 = fma(0.5, t327, fma(-0.5, t323, fma(-0.5, t321, 0.5 * t322)));
-    let t414 = fma(-0.5, t251, t242 - t243);
-    let t415 = dq2 * t414;
-    let t416 = dq3 * t414;
-    let t417 = fma(-0.5, t274, 0.5 * t336);
-    let t418 = dq4 * t417;
-    let t419 = fma(0.5, t337, fma(-0.5, t335, fma(-0.5, t270, 0.5 * t269)));
-    let t420 = dq5 * t419;
-    let t421 = fma(-0.5, t341, fma(-0.5, t340, 0.5 * t339));
-    let t22_f = fma(
-        p.a2,
-        fma(2.0, t132, 2.0 * t114) + t133,
-        fma(t3, t130, fma(t1, t127, p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz)),
-    );
-    let t23_f = fma(
-        p.a3 * p.a3,
-        t77,
-        fma(
-            p.m3,
-            fma(
-                p.r3y,
-                p.r3y,
-                fma(p.d3, fma(-2.0, p.r3y, p.d3), fma(p.a3, fma(2.0, p.r3x, p.a3), t82)),
-            ),
-            fma(t7, t135, t22_f),
-        ),
-    );
-    let t422 = fma(p.m2, fma(p.r2z, p.r2z, t115), fma(p.d3 * p.d3, t77, t23_f));
-    let t423 = 1.0 / t422;
-    let t424 = fma(t0, t153, t1 * t146) * t423;
-    let t425 = fma(
-        p.m3 * p.r3y,
-        fma(t1, t174, t0 * t173),
-        fma(t8 * t9, t170, fma(p.d3, fma(t1, t165, t0 * t164), t5 * t162)),
-    ) * t423;
-    let t426 = fma(t1 * t3, t183, fma(t0 * t2, t182, t7 * t181)) * t423;
-    let t427 = fma(p.d3 * p.m6 * p.r6z, t197, fma(t8 * t9, t195, t5 * t190)) * t423;
-    let t428 = p.i6zz * t35 * t423;
-    let t429 = fma(
-        -t422 * t424,
-        t424,
-        fma(
-            p.m2,
-            t36 + t115,
-            fma(
-                p.a2,
-                fma(2.0, t198, fma(2.0, t132, 2.0 * t114) + t133),
-                p.i2zz + p.i3yy + p.i4zz + p.i5yy + t47 + t50 + t81 + t84 + t105 + t184,
-            ) + t199,
-        ) + t200,
-    );
-    let t430 = 1.0 / t429;
-    let t431 = t430
-        * fma(
-            -t422 * t424,
-            t425,
-            fma(
-                p.a2,
-                t201,
-                p.i3yy + p.i4zz + p.i5yy + t47 + t50 + t81 + t84 + t105 + t184 + t199
-                    + t200,
+                -t448 * t451,
+                t452,
+                fma(-t437 * t445, t446, t7 * t8 * t9 * (p.i6yy - p.i6xx)),
             ),
         );
-    let t432 = t430 * fma(-t422 * t424, t426, t7 * t203);
-    let t433 = t430
-        * fma(-t422 * t424, t427, fma(p.m6 * p.r6z * t7, t205, fma(t4, t204, t137)));
-    let t434 = t430 * fma(-t422 * t424, t428, t46);
-    let t435 = fma(
-        -t429 * t431,
-        t431,
-        fma(
-            -t422 * t425,
-            t425,
-            p.i3yy + p.i4zz + p.i5yy + t47 + t50 + t81 + t84 + t105 + t184 + t199 + t200,
-        ),
-    );
-    let t436 = 1.0 / t435;
-    let t437 = t436 * fma(-t429 * t431, t432, fma(-t422 * t425, t426, t151));
-    let t438 = t436
-        * fma(-t429 * t431, t433, fma(-t422 * t425, t427, fma(t4, t185, t137 - t49)));
-    let t439 = t436 * fma(-t429 * t431, t434, fma(-t422 * t425, t428, t46));
-    let t440 = fma(
-        -t435 * t437,
-        t437,
-        fma(-t429 * t432, t432, fma(-t422 * t426, t426, p.i4yy + p.i5zz + p.i6zz + t56)),
-    );
-    let t441 = 1.0 / t440;
-    let t442 = t441
+    let t462 = t460
         * fma(
-            -t435 * t437,
-            t438,
-            fma(-t429 * t432, t433, fma(-t422 * t426, t427, t206)),
+            -t454 * t456,
+            t458,
+            fma(-t448 * t451, t453, fma(-t437 * t445, t447, p.i6zz * t6)),
         );
-    let t443 = t441
+    let t70_f = fma(
+        -t437 * t446,
+        t446,
+        fma(p.i6yy, t47, fma(p.i6xx * t9, t9, p.i5yy) + t10),
+    );
+    let t463 = fma(
+        -t459 * t461,
+        t461,
+        fma(-t454 * t457, t457, fma(-t448 * t452, t452, t70_f)),
+    );
+    let t464 = 1.0 / t463;
+    let t465 = t464
         * fma(
-            -t435 * t437,
-            t439,
-            fma(-t429 * t432, t434, fma(-t422 * t426, t428, p.i6zz * t6)),
+            -t459 * t461,
+            t462,
+            fma(-t454 * t457, t458, fma(-t448 * t452, t453, -t437 * t446 * t447)),
         );
-    let t24_f = fma(
-        -t435 * t438,
-        t438,
-        fma(-t429 * t433, t433, fma(-t422 * t427, t427, p.i5yy + t47 + t50 + t184)),
-    );
-    let t444 = fma(-t440 * t442, t442, t24_f);
-    let t445 = 1.0 / t444;
-    let t446 = t445
-        * fma(
-            -t440 * t442,
-            t443,
-            fma(-t435 * t438, t439, fma(-t429 * t433, t434, -t422 * t427 * t428)),
-        );
-    let t25_f = fma(dq5, t345, fma(dq4, t344, fma(dq3, t343, dq2 * t342)));
-    let t26_f = fma(
-        dq4,
-        t348,
-        fma(dq3, t347, fma(dq2, fma(-t1, t153, t0 * t146), dq1 * t342)),
-    );
-    let t27_f = fma(
-        dq4,
-        t351,
-        fma(
-            dq3,
-            fma(
-                p.m3 * p.r3y,
-                fma(t1, -t171 - t172, t284),
-                fma(
-                    p.d3,
-                    fma(t1, fma(t2, t95, -t163), t0 * (t113 - t198)),
-                    t5
-                        * fma(
-                            t7,
-                            fma(t1, fma(t2, t117, -t155), t0 * fma(-t3, t89, t157)),
-                            fma(2.0, t277, t276),
-                        ),
-                ) + t286,
-            ),
-            fma(dq2, t347, dq1 * t343),
-        ),
-    );
-    let t28_f = fma(
-        dq4 * t7,
-        fma(
-            t1,
-            fma(p.m6 * p.r6z * t3, -t43 - t44, t2 * t222),
-            t0 * fma(p.a2 * p.m6 * p.r6z, t5, fma(p.m6 * p.r6z * t2, t45, t3 * t222)),
-        ),
-        fma(dq3, t351, fma(dq2, t348, dq1 * t344)),
-    );
-    let t29_f = fma(dq4, t354, fma(dq3, t352, fma(dq2, t349, dq1 * t345)));
-    let t30_f = fma(dq4, t355, fma(dq3, t353, fma(dq2, t350, dq1 * t346)));
-    let t31_f = fma(
+    let t71_f = fma(t74, t413, fma(dq1, t414, fma(0.5, t422, 0.5 * t420)));
+    let t72_f = fma(t104, t368, fma(t103, t372, fma(t102, t371, t101 * t369)));
+    let t73_f = fma(0.5, t390, fma(0.5, t389, fma(-t106, t366, t72_f)));
+    let t74_f = fma(-0.5, t399, fma(-0.5, t394, fma(0.5, t393, t73_f)));
+    let t75_f = fma(
         -dq3,
-        fma(dq6, t353, fma(dq5, t352, t27_f)),
+        fma(-0.5, t431, fma(0.5, t428, fma(-t76, t411, t71_f))),
         fma(
             -dq2,
-            fma(dq6, t350, fma(dq5, t349, t26_f)),
-            fma(-dq1, fma(dq6, t346, t25_f), u[0]),
-        ),
-    );
-    let t447 = fma(
-        -dq6,
-        fma(dq5, t356, t30_f),
-        fma(
-            -dq5,
+            fma(dq1, t63 + t414, fma(0.5, t436, 0.5 * t435)),
             fma(
-                dq6,
-                t356,
-                fma(
-                    dq5,
-                    fma(
-                        p.d3 * p.m6 * p.r6z,
-                        t169,
-                        fma(
-                            t5,
-                            fma(
-                                t1,
-                                fma(
-                                    -p.a3 * p.m6 * p.r6z * t3,
-                                    t7,
-                                    -p.d4 * p.m6 * p.r6z * t2 * t7,
-                                ),
-                                t0
-                                    * fma(
-                                        -p.m6 * p.r6z * t7,
-                                        t187,
-                                        -p.d4 * p.m6 * p.r6z * t3 * t7,
-                                    ),
-                            ),
-                            t286,
-                        ),
-                    ),
-                    t29_f,
-                ),
+                -dq1,
+                0.5
+                    * (fma(-2.0 * t58, t67, fma(2.0, t69, 2.0 * dq2 * t59))
+                        + (fma(-2.0 * t78, t90, fma(2.0, t92, 2.0 * t71 * t80)) + t377)),
+                u[0],
             ),
-            fma(-dq4, fma(dq6, t355, fma(dq5, t354, t28_f)), t31_f),
         ),
     );
-    let t32_f = fma(
-        dq5,
-        t359,
-        fma(dq4, t358, fma(dq3, t357, dq1 * fma(-0.5, t208, -0.5 * t207))),
+    let t466 = fma(
+        -dq6,
+        t277,
+        fma(-dq5, t357, fma(-dq4, fma(-0.5, t403, fma(0.5, t402, t74_f)), t75_f)),
     );
-    let t33_f = fma(
-        dq3 * p.a2,
-        t123 - t212,
-        fma(0.5, t366, fma(dq1, t357, t362 + t365)),
-    );
-    let t34_f = fma(
-        dq4 * t7,
-        fma(t4, t202, -t119),
-        fma(dq3, t361, fma(dq2, t361, dq1 * t358)),
-    );
-    let t35_f = fma(dq4, t368, fma(dq3, t367, fma(dq2, t363, dq1 * t359)));
-    let t36_f = fma(
+    let t76_f = fma(-t74, t412, fma(t75, t411, fma(dq1, t415, 0.5 * t421)));
+    let t77_f = fma(0.5, t432, fma(-0.5, t430, fma(0.5, t429, t76_f)));
+    let t78_f = fma(
         -dq2,
-        fma(dq5, t363, fma(0.5 * dq3 * p.a2, t328, t362)) + t365,
+        fma(0.5, fma(-2.0 * p.r2z, t68, 2.0 * t69) + t421, dq1 * (t64 + t415)),
         fma(
             -dq1,
-            fma(dq6, t360, t32_f),
+            fma(-0.5, t436, 0.5 * t435),
             fma(
                 -p.g,
-                fma(t1, t123 - t124 + t163, t0 * (t114 + t132 + t133 + t198)),
+                fma(
+                    t1,
+                    fma(-p.m2, p.r2y, t51) + t53,
+                    t0
+                        * (fma(
+                            p.a2,
+                            p.m2 + p.m3 + p.m4 + p.m5 + p.m6,
+                            fma(p.m2, p.r2x, t52),
+                        ) + t54),
+                ),
                 u[1],
             ),
         ),
     );
-    let t37_f = fma(
+    let t79_f = fma(
         -dq5,
-        fma(
-            dq5,
-            fma(-p.m6 * p.r6z * t4 * t7, t42, fma(p.m6 * p.r6z * t6, t205, -t262)),
-            t35_f,
-        ) + t372,
-        fma(-dq4, fma(dq5, t368, t34_f) + t370, fma(-dq3, fma(dq5, t367, t33_f), t36_f)),
+        t358,
+        fma(-dq4, t408, fma(-dq3, fma(-0.5, t433, t77_f), t78_f)),
     );
-    let t448 = fma(
-        -t424,
-        t447,
-        fma(-dq6, fma(dq1, t360, t373) + t374 + t375 + t376, t37_f),
+    let t467 = fma(-t443, t466, fma(-dq6, t278, t79_f));
+    let t80_f = fma(
+        t15,
+        fma(-0.5, t419, 0.5 * t424),
+        fma(t75, t427, fma(t74, t426, t434 + t438)),
     );
-    let t38_f = fma(
-        dq5,
-        t379,
-        fma(
-            dq4,
-            t378,
-            fma(dq2, t377, dq1 * fma(-0.5, t211, fma(-0.5, t210, fma(-0.5, t209, t213)))),
-        ),
-    );
-    let t39_f = fma(dq3, t381, fma(dq2, t381, fma(dq1, t378, t370)));
-    let t40_f = fma(dq3, t384, fma(dq2, t383, fma(dq1, t379, t372)));
-    let t41_f = fma(
+    let t81_f = fma(0.5, t397, fma(t102, t368, fma(-t103, t367, t104 * t365)));
+    let t82_f = fma(-0.5, t398, fma(t103, t366, fma(-t101, t368, t105 * t365)));
+    let t83_f = fma(
         -dq2,
-        fma(dq5, t383, fma(dq1, t377, fma(-0.5, t366, t365)) + t382),
-        fma(-dq1, fma(dq6, t380, t38_f), fma(-p.g, fma(t0, t201, t279), u[2])),
-    );
-    let t42_f = fma(
-        -dq5,
+        t434 + t438,
         fma(
-            dq5,
-            fma(-p.d4 * p.m6 * p.r6z * t4, t7, -t261 - t262),
-            fma(dq4, t385, t40_f),
+            -dq1,
+            fma(0.5, t431, fma(0.5, t428, fma(-0.5, t422, 0.5 * t420))),
+            fma(-p.g, fma(t0, t52 + t54, t1 * (t51 + t53)), u[2]),
         ),
+    );
+    let t84_f = fma(
+        -dq5,
+        fma(t70, t360, fma(t15, t359, t358)),
         fma(
             -dq4,
-            fma(dq5, t385, fma(dq4 * t7, t259, t39_f)),
-            fma(-dq3, fma(dq5, t384, t365 + t382), t41_f),
+            fma(t70, fma(-0.5, t407, t82_f), fma(t15, fma(0.5, t406, t81_f), t408)),
+            fma(-dq3, fma(t70, fma(-0.5, t423, 0.5 * t418), t80_f), t83_f),
         ),
     );
-    let t449 = fma(
-        -t431,
-        t448,
-        fma(-t425, t447, fma(-dq6, fma(dq1, t380, t373 + t374 + t375 + t376), t42_f)),
+    let t468 = fma(
+        -t450,
+        t467,
+        fma(-t444, t466, fma(-dq6, fma(t70, t280, fma(t15, t279, t278)), t84_f)),
     );
-    let t43_f = fma(
-        dq5,
-        t388,
-        fma(
-            dq3,
-            t387,
-            fma(dq2, t386, dq1 * (fma(-0.5, t224, fma(-0.5, t223, -t221)) - t225)),
-        ),
+    let t85_f = fma(-0.5, t394, fma(0.5, t393, fma(0.5, t390, 0.5 * t389)));
+    let t86_f = fma(t76, t388, fma(t75, t387, fma(t74, t386, t409 + t439)));
+    let t87_f = fma(t148, t290, fma(t145, t294, fma(t144, t293, t143 * t292)));
+    let t88_f = fma(0.5, t319, fma(0.5, t318, fma(-t147, t291, t87_f)));
+    let t89_f = fma(-0.5, t328, fma(0.5, t327, fma(0.5, t320, t88_f)));
+    let t90_f = fma(0.5, t345, fma(-0.5, t340, fma(0.5, t339, t89_f)));
+    let t91_f = fma(-0.5, t337, fma(t143, t290, fma(-t144, t289, t148 * t288)));
+    let t92_f = fma(
+        t94,
+        t360,
+        fma(t93, t359, fma(t22, t357, t19 * fma(-0.5, t346, t90_f))),
     );
-    let t44_f = fma(
-        dq5 * t6 * t8 * t9,
-        t64,
-        fma(dq3, t395, fma(dq2, t392, dq1 * t388)) + t396,
-    );
-    let t45_f = fma(0.5, t398, fma(dq3, t393, fma(dq2, t393, dq1 * t389)));
-    let t46_f = fma(
+    let t93_f = fma(t94, t280, fma(t93, t279, fma(t22, t277, t19 * t276)));
+    let t94_f = fma(
         -dq2,
+        t409 + t439,
         fma(
-            dq5,
-            t392,
-            fma(dq2, fma(-0.5, t220, fma(-0.5, t219, -t216)) - t221, dq1 * t386) + t391,
-        ) + t394,
-        fma(-dq1, fma(dq6, t389, t43_f), fma(-p.g * p.m6 * p.r6z * t5 * t7, t14, u[3])),
+            -dq1,
+            fma(0.5, t403, fma(-0.5, t402, fma(0.5, t399, t85_f))),
+            fma(-p.g * p.m6 * p.r6z * t5 * t7, fma(t1, t2, t0 * t3), u[3]),
+        ),
     );
-    let t47_f = fma(
+    let t95_f = fma(
         -dq5,
-        fma(dq6, t397, t44_f),
+        fma(t95, fma(-0.5, t356, fma(0.5, t355, fma(0.5, t338, t91_f))), t92_f),
         fma(
             -dq4,
-            fma(0.5 * dq6 * t7 * t7, t244, dq5 * t6 * t7 * t54),
-            fma(-dq3, fma(dq5, t395, fma(dq2, t390, fma(dq1, t387, t391 + t394))), t46_f),
-        ),
-    );
-    let t48_f = fma(
-        -t432,
-        t448,
-        fma(-t426, t447, fma(-dq6, fma(dq5, t397, t45_f), t47_f)),
-    );
-    let t450 = fma(-t437, t449, t48_f);
-    let t49_f = fma(-0.5, t240, fma(-0.5, t239, fma(-0.5, t226, t236)));
-    let t50_f = fma(
-        dq4,
-        t401,
-        fma(dq3, t400, fma(dq2, t399, dq1 * fma(-0.5, t241, t49_f))),
-    );
-    let t51_f = fma(
-        dq3,
-        fma(-0.5, t233, t230) + t330,
-        fma(dq2, t403, fma(dq1, t400, t406)),
-    );
-    let t52_f = fma(dq3, t407, fma(dq2, t404, fma(dq1, t401, -t396)));
-    let t53_f = fma(dq4, t408, fma(dq3, t405, fma(dq2, t405, dq1 * t402)));
-    let t54_f = fma(
-        -dq2,
-        fma(
-            dq4,
-            t404,
             fma(
-                dq3,
-                t403,
-                fma(dq2, fma(-0.5, t329, fma(-0.5, t233, t230)) + t330, dq1 * t399),
+                0.5 * dq6 * t7 * t7,
+                fma(-2.0, t56, 2.0 * t55),
+                dq5 * t6 * t7
+                    * fma(
+                        p.i6xx,
+                        t47,
+                        fma(p.i6yy * t9, t9, p.i5xx - p.i5zz - p.i6zz + t10),
+                    ),
             ),
-        ) + t406,
-        fma(-dq1, fma(dq6, t402, t50_f), fma(-p.g * p.m6 * p.r6z, t194, u[4])),
+            fma(
+                -dq3,
+                fma(
+                    t70,
+                    fma(-0.5, t398, 0.5 * t407),
+                    fma(t15, fma(-0.5, t406, 0.5 * t397), t86_f),
+                ),
+                t94_f,
+            ),
+        ),
     );
-    let t55_f = fma(
+    let t96_f = fma(
+        -t451,
+        t467,
+        fma(-t445, t466, fma(-dq6, fma(t95, t281, t93_f), t95_f)),
+    );
+    let t469 = fma(-t456, t468, t96_f);
+    let t97_f = fma(t76, t317, fma(t75, t316, fma(t74, t315, t362 + t440)));
+    let t98_f = fma(0.5, t327, fma(0.5, t320, fma(0.5, t319, 0.5 * t318)));
+    let t99_f = fma(0.5, t340, fma(-0.5, t339, fma(-0.5, t328, t98_f)));
+    let t100_f = fma(t104, t315, fma(t103, t314, fma(t102, t313, t101 * t312)));
+    let t101_f = fma(
+        t19,
+        fma(0.5, t346, fma(-0.5, t345, t99_f)),
+        fma(t106, t317, fma(t105, t316, t100_f)),
+    );
+    let t102_f = fma(t94, t364, fma(t93, t363, fma(t22, t361, t101_f)));
+    let t103_f = fma(t134, t279, fma(t31, t278, fma(t28, t277, t25 * t276)));
+    let t104_f = fma(
+        -dq2,
+        t362 + t440,
+        fma(
+            -dq1,
+            t361,
+            fma(
+                -p.g * p.m6 * p.r6z,
+                fma(t1, fma(-t2 * t4, t6, t3 * t7), t0 * fma(-t2, t7, -t3 * t4 * t6)),
+                u[4],
+            ),
+        ),
+    );
+    let t105_f = fma(
         -dq5 * dq6,
-        t409,
-        fma(-dq4, fma(dq6, t408, t52_f), fma(-dq3, fma(dq4, t407, t51_f), t54_f)),
-    );
-    let t56_f = fma(
-        -t433,
-        t448,
-        fma(-t427, t447, fma(-dq6, fma(dq5, t409, t53_f), t55_f)),
-    );
-    let t451 = fma(-t442, t450, fma(-t438, t449, t56_f));
-    let t57_f = fma(
-        -t435 * t439,
-        t439,
-        fma(-t429 * t434, t434, fma(-t422 * t428, t428, p.i6zz)),
-    );
-    let t58_f = fma(
-        dq4,
-        t412,
+        t56 - t55,
         fma(
-            dq3,
-            t411,
-            fma(dq2, t410, dq1 * fma(-0.5, t254, fma(-0.5, t253, -0.5 * t245))),
+            -dq4,
+            fma(
+                t95,
+                fma(0.5, t356, fma(-0.5, t355, fma(-0.5, t337, 0.5 * t338))),
+                t102_f,
+            ),
+            fma(-dq3, fma(t70, t364, fma(t15, t363, t97_f)), t104_f),
         ),
     );
-    let t59_f = fma(dq3, t417, fma(dq2, t417, fma(-0.5, t398, dq1 * t412)));
-    let t60_f = fma(dq4, t421, fma(dq3, t419, fma(dq2, t419, dq1 * t413)));
-    let t61_f = fma(
+    let t106_f = fma(
+        -t452,
+        t467,
+        fma(-t446, t466, fma(-dq6, fma(t136, t281, fma(t135, t280, t103_f)), t105_f)),
+    );
+    let t470 = fma(-t461, t469, fma(-t457, t468, t106_f));
+    let t107_f = fma(
+        -t454 * t458,
+        t458,
+        fma(-t448 * t453, t453, fma(-t437 * t447, t447, p.i6zz)),
+    );
+    let t108_f = fma(t76, t236, fma(t75, t235, fma(t74, t234, t284 + t441)));
+    let t109_f = fma(t104, t234, fma(t103, t233, fma(t102, t232, t101 * t231)));
+    let t110_f = fma(t19, t282, fma(t106, t236, fma(t105, t235, t109_f)));
+    let t111_f = fma(t94, t286, fma(t93, t285, fma(t22, t283, t110_f)));
+    let t112_f = fma(t146, t234, fma(t145, t233, fma(t144, t232, t143 * t231)));
+    let t113_f = fma(t25, t282, fma(t148, t236, fma(t147, t235, t112_f)));
+    let t114_f = fma(t134, t285, fma(t31, t284, fma(t28, t283, t113_f)));
+    let t115_f = fma(
         -dq3,
-        fma(dq1, t411, t415 + t416 + t418 + t420),
+        fma(t70, t286, fma(t15, t285, t108_f)),
+        fma(-dq2, t284 + t441, fma(-dq1, t283, u[5])),
+    );
+    let t116_f = fma(
+        -t447,
+        t466,
         fma(
-            -dq2,
-            fma(dq1, t410, t415) + t416 + t418 + t420,
-            fma(-dq1, fma(dq5, t413, t58_f), u[5]),
+            -dq5,
+            fma(t136, t287, fma(t135, t286, t114_f)),
+            fma(-dq4, fma(t95, t287, t111_f), t115_f),
         ),
     );
-    let t62_f = fma(
-        -t428,
-        t447,
-        fma(-dq5, fma(dq5, t242 - t243, t60_f), fma(-dq4, fma(dq5, t421, t59_f), t61_f)),
-    );
-    let t63_f = fma(-t443, t450, fma(-t439, t449, fma(-t434, t448, t62_f)));
-    let t452 = (1.0 / fma(-t444 * t446, t446, fma(-t440 * t443, t443, t57_f)))
-        * fma(-t446, t451, t63_f);
-    let t453 = fma(-t446, t452, t445 * t451);
-    let t454 = fma(-t443, t452, fma(-t442, t453, t441 * t450));
-    let t455 = fma(-t439, t452, fma(-t438, t453, fma(-t437, t454, t436 * t449)));
-    let t64_f = fma(-t433, t453, fma(-t432, t454, fma(-t431, t455, t430 * t448)));
-    let t456 = fma(-t434, t452, t64_f);
-    let t65_f = fma(-t426, t454, fma(-t425, t455, fma(-t424, t456, t423 * t447)));
+    let t117_f = fma(-t462, t469, fma(-t458, t468, fma(-t453, t467, t116_f)));
+    let t471 = (1.0 / fma(-t463 * t465, t465, fma(-t459 * t462, t462, t107_f)))
+        * fma(-t465, t470, t117_f);
+    let t472 = fma(-t465, t471, t464 * t470);
+    let t473 = fma(-t462, t471, fma(-t461, t472, t460 * t469));
+    let t474 = fma(-t458, t471, fma(-t457, t472, fma(-t456, t473, t455 * t468)));
+    let t118_f = fma(-t452, t472, fma(-t451, t473, fma(-t450, t474, t449 * t467)));
+    let t475 = fma(-t453, t471, t118_f);
+    let t119_f = fma(-t445, t473, fma(-t444, t474, fma(-t443, t475, t442 * t466)));
     [
         dq1,
         dq2,
@@ -4978,12 +3846,12 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         dq4,
         dq5,
         dq6,
-        fma(-t428, t452, fma(-t427, t453, t65_f)),
-        t456,
-        t455,
-        t454,
-        t453,
-        t452,
+        fma(-t447, t471, fma(-t446, t472, t119_f)),
+        t475,
+        t474,
+        t473,
+        t472,
+        t471,
     ]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
@@ -5089,1781 +3957,1492 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t7 = q5.sin();
     let t8 = q6.cos();
     let t9 = q6.sin();
-    let t10 = t0 * t2;
-    let t11 = t1 * t3;
-    let t12 = t0 * t3;
-    let t13 = t1 * t2;
-    let t14 = t2 * t4 * t6;
-    let t15 = t3 * t7;
-    let t16 = t14 - t15;
-    let t17 = t2 * t4 * t7;
-    let t18 = t3 * t6;
-    let t19 = -t17 - t18;
-    let t20 = t3 * t4 * t6;
-    let t21 = t2 * t7;
-    let t22 = t20 + t21;
-    let t23 = t3 * t4 * t7;
-    let t24 = t2 * t6;
-    let t25 = t24 - t23;
-    let t26 = t0 * t16;
-    let t27 = t1 * t22;
-    let t28 = t0 * t19;
-    let t29 = t1 * t25;
-    let t30 = t0 * t22;
-    let t31 = fma(t1, t16, t30);
-    let t32 = t1 * t19;
-    let t33 = t0 * t25;
-    let t34 = t32 + t33;
-    let t35 = p.r2y * p.r2y;
-    let t36 = p.a2 * t3;
-    let t37 = p.a3 + p.r3x;
-    let t38 = p.r3z * p.r3z;
-    let t39 = p.d3 * t5;
-    let t40 = p.a3 * t4;
-    let t41 = p.d4 - t36;
-    let t42 = p.d3 * t4;
-    let t43 = p.a3 * t5;
-    let t44 = t42 + t43;
-    let t45 = p.i6zz * t5 * t7;
-    let t46 = p.i6xx * t9 * t9;
-    let t47 = t9 * t9;
-    let t48 = p.a3 * p.m6 * p.r6z * t7;
-    let t49 = p.m6 * p.r6z * p.r6z;
-    let t50 = p.i6yy * t9 * t9;
-    let t51 = 1.0 - t47;
-    let t52 = p.i6xx * t51;
-    let t53 = p.i5xx - p.i5zz - p.i6zz + t49 + t50 + t52;
-    let t54 = t7 * t53;
-    let t55 = t7 * t7 * t53;
-    let t56 = fma(2.0, t47, -1.0);
-    let t57 = p.i6xx * t56;
-    let t58 = fma(-2.0, t47, 1.0);
-    let t59 = p.i6yy * t58;
-    let t60 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t57 + t59;
-    let t61 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t55 + t57 + t59;
-    let t62 = t5 * t61;
-    let t63 = p.i6yy - p.i6xx;
-    let t64 = fma(2.0 * t4 * t6 * t8 * t9, t63, t62);
-    let t65 = t5 * t64;
-    let t66 = p.i6xx * (t47 - 1.0);
-    let t67 = p.i5zz - p.i5xx + p.i6zz - t49 - t50 + t66;
-    let t68 = t7 * t67;
-    let t69 = p.a3 * p.m6 * p.r6z * t4;
-    let t70 = t68 + t69;
-    let t71 = t7 * t70;
-    let t72 = -p.m3 - p.m4 - p.m5 - p.m6;
-    let t73 = p.a3 * t72;
-    let t74 = p.m3 * p.r3x;
-    let t75 = p.a3 * fma(-2.0, t74, t73);
-    let t76 = p.m4 + p.m5 + p.m6;
-    let t77 = p.d4 * t76;
-    let t78 = p.m4 * p.r4y;
-    let t79 = p.m6 * p.r6z * t6;
-    let t80 = p.d4 * fma(2.0, t79, fma(2.0, t78, t77));
-    let t81 = p.r3x * p.r3x;
-    let t82 = p.m3 * (t38 - t81);
-    let t83 = p.m4 * p.r4y * p.r4y;
-    let t84 = fma(
-        2.0,
-        t71,
-        p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t49 + t50 + t52
-            + t65,
-    ) + t75 + t80 + t82 + t83;
-    let t85 = t2 * t84;
-    let t86 = t6 * t67;
-    let t87 = p.d4 * p.m6 * p.r6z;
-    let t88 = t86 - t87;
-    let t89 = t4 * t88;
-    let t90 = p.i6xx - p.i6yy;
-    let t91 = t5 * t8 * t9 * t90;
-    let t92 = t89 + t91;
-    let t93 = p.m3 * p.r3z;
-    let t94 = t77 + t78 + t79 + t93;
-    let t95 = p.m3 * p.r3x * p.r3z;
-    let t96 = fma(p.a3, t94, t7 * t92) + t95;
-    let t97 = t3 * t96;
-    let t98 = p.m6 * p.r6z * t4 * t7;
-    let t99 = t73 - t74 + t98;
-    let t100 = fma(p.a2, t99, fma(2.0, t97, t85));
-    let t101 = fma(
-        p.i6yy,
-        t56,
-        fma(p.i6xx, t58, fma(t7 * t7, t67, p.i4xx - p.i4zz + p.i5xx - p.i5yy)),
+    let t10 = p.m6 * p.r6z * p.r6z;
+    let t11 = t0;
+    let t12 = -t1;
+    let t13 = p.a2 * t0;
+    let t14 = t1;
+    let t15 = p.a2 * t1;
+    let t16 = t2 * t11;
+    let t17 = t3 * t11;
+    let t18 = fma(t3, t12, t16);
+    let t19 = fma(t2, t12, -t17);
+    let t20 = fma(p.a3 * t3, t12, fma(p.a3 * t2, t11, t13));
+    let t21 = fma(t2, t14, t17);
+    let t22 = fma(-t3, t14, t16);
+    let t23 = fma(p.a3 * t3, t11, fma(p.a3 * t2, t14, t15));
+    let t24 = t4 * t18;
+    let t25 = t5 * t18;
+    let t26 = fma(p.d4, t19, t20);
+    let t27 = t4 * t21;
+    let t28 = t5 * t21;
+    let t29 = fma(p.d4, t22, t23);
+    let t30 = -t5;
+    let t31 = t4;
+    let t32 = fma(t7, t19, t6 * t24);
+    let t33 = -t25;
+    let t34 = fma(-t7, t24, t6 * t19);
+    let t35 = fma(t7, t22, t6 * t27);
+    let t36 = -t28;
+    let t37 = fma(-t7, t27, t6 * t22);
+    let t38 = t6 * t30;
+    let t39 = -t31;
+    let t40 = -t7 * t30;
+    let t41 = fma(t9, t33, t8 * t32);
+    let t42 = fma(-t9, t32, t8 * t33);
+    let t43 = fma(t9, t36, t8 * t35);
+    let t44 = fma(-t9, t35, t8 * t36);
+    let t45 = fma(t9, t39, t8 * t38);
+    let t46 = fma(-t9, t38, t8 * t39);
+    let t47 = fma(-t9, t9, 1.0);
+    let t48 = p.i6yy * t8 * t9;
+    let t49 = p.i6xx * t8 * t9;
+    let t50 = fma(
+        0.5 * dq6 * t7 * t7,
+        fma(-2.0, t49, 2.0 * t48),
+        dq5 * t6 * t7
+            * fma(p.i6xx, t47, fma(p.i6yy * t9, t9, p.i5xx - p.i5zz - p.i6zz + t10)),
     );
-    let t102 = t4 * t6 * t8 * t9 * t90;
-    let t103 = fma(2.0, t102, t5 * t101);
-    let t104 = t5 * t103;
-    let t105 = t54 - t69;
-    let t106 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
-    let t107 = p.d4 * (-p.m4 - p.m5 - p.m6);
-    let t0_f = fma(
-        p.d4,
-        fma(-2.0, t79, fma(-2.0, t78, t107)),
-        fma(
-            p.a3,
-            fma(2.0, t74, t106),
-            fma(
-                2.0 * t7,
-                t105,
-                p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t49 - t50
-                    + t66 - t83 + t104,
-            ),
-        ),
+    let t51 = t49 - t48;
+    let t52 = fma(p.r2y, t12, fma(p.r2x, t11, t13));
+    let t53 = fma(p.r2y, t11, fma(p.r2x, t14, t15));
+    let t54 = fma(p.i2yy * t11, t12, p.i2xx * t11 * t14);
+    let t55 = p.m2 * t52;
+    let t56 = p.m2 * t53;
+    let t57 = p.m2 * fma(t53, t53, fma(t52, t52, p.r2z * p.r2z));
+    let t58 = fma(-t53, t55, t54);
+    let t59 = -p.r2z * t55;
+    let t60 = dq2 * t52;
+    let t61 = -dq1 * t52;
+    let t62 = p.m2 * t60;
+    let t63 = p.m2 * t61;
+    let t64 = p.m2 * fma(p.r2z, t61, fma(t53, t60, t52 * fma(-dq2, t53, dq1 * p.r2z)));
+    let t65 = -t13;
+    let t66 = dq2 + dq3;
+    let t67 = dq3 * t15;
+    let t68 = dq3 * t65;
+    let t69 = fma(-t65, t66, t68);
+    let t70 = fma(t15, t66, -t67);
+    let t71 = -dq1 * t15;
+    let t72 = fma(p.r3z, t19, fma(p.r3x, t18, t20));
+    let t73 = fma(p.r3z, t22, fma(p.r3x, t21, t23));
+    let t74 = p.d3 - p.r3y;
+    let t75 = fma(p.i3zz * t19, t22, p.i3xx * t18 * t21);
+    let t76 = p.m3 * t72;
+    let t77 = p.m3 * t73;
+    let t78 = p.m3 * t74;
+    let t79 = p.m3 * fma(t74, t74, fma(t73, t73, t72 * t72));
+    let t80 = fma(-t73, t76, t75);
+    let t81 = -t74 * t76;
+    let t82 = fma(-t66, t73, fma(dq1, t74, t67));
+    let t83 = fma(t66, t72, t68);
+    let t84 = -dq1 * t72;
+    let t85 = p.m3 * t83;
+    let t86 = p.m3 * t84;
+    let t87 = p.m3 * fma(t74, t84, fma(t73, t83, t72 * t82));
+    let t88 = -p.d3 * t22;
+    let t89 = p.d3 * t19;
+    let t90 = fma(-t19, t23, t20 * t22);
+    let t91 = dq4 * t19;
+    let t92 = fma(dq4, t22, dq1);
+    let t93 = fma(dq4, t88, t67);
+    let t94 = fma(dq4, t89, t68);
+    let t95 = dq4 * t90;
+    let t96 = -t22 * t66;
+    let t97 = t19 * t66;
+    let t98 = fma(-t19, t92, t22 * t91);
+    let t99 = fma(-t22, t95, fma(-t66, t89, t90 * t92));
+    let t100 = fma(t19, t95, fma(-t90, t91, t66 * t88));
+    let t101 = fma(-t19, t94, fma(t22, t93, fma(-t88, t92, t89 * t91)));
+    let t102 = fma(p.r4y, t19, t26);
+    let t103 = fma(p.r4y, t22, t29);
+    let t104 = fma(p.i4zz * t25, t25, fma(p.i4yy * t19, t19, p.i4xx * t24 * t24));
+    let t105 = fma(p.i4zz * t25, t28, fma(p.i4yy * t19, t22, p.i4xx * t24 * t27));
+    let t106 = fma(p.i4zz * t25, t31, p.i4xx * t24 * t30);
+    let t107 = fma(p.i4zz * t28, t28, fma(p.i4yy * t22, t22, p.i4xx * t27 * t27));
+    let t108 = fma(p.i4zz * t28, t31, p.i4xx * t27 * t30);
+    let t109 = fma(p.i4zz * t31, t31, p.i4xx * t30 * t30);
+    let t110 = p.m4 * t102;
+    let t111 = p.m4 * t103;
+    let t112 = p.d3 * p.m4;
+    let t113 = p.d3 * p.d3;
+    let t114 = p.m4 * (fma(t103, t103, t102 * t102) + t113);
+    let t115 = fma(-t102, t110, t104) + t114;
+    let t116 = fma(-t103, t110, t105);
+    let t117 = fma(-p.d3, t110, t106);
+    let t118 = fma(-t103, t111, t107 + t114);
+    let t119 = fma(-p.d3, t111, t108);
+    let t120 = fma(-p.d3, t112, t109 + t114);
+    let t121 = fma(-t66, t103, fma(p.d3, t92, t93));
+    let t122 = fma(-p.d3, t91, fma(t66, t102, t94));
+    let t123 = fma(-t92, t102, fma(t91, t103, t95));
+    let t124 = t91 * t108;
+    let t125 = p.m4 * t121;
+    let t126 = p.m4 * t122;
+    let t127 = p.m4 * t123;
+    let t128 = p.m4 * fma(p.d3, t123, fma(t103, t122, t102 * t121));
+    let t129 = fma(-p.d3, t28, t29 * t31);
+    let t130 = fma(-t26, t31, p.d3 * t25);
+    let t131 = fma(-t25, t29, t26 * t28);
+    let t132 = fma(dq5, t25, t91);
+    let t133 = fma(dq5, t28, t92);
+    let t134 = fma(dq5, t31, t66);
+    let t135 = fma(dq5, t129, t93);
+    let t136 = fma(dq5, t130, t94);
+    let t137 = fma(dq5, t131, t95);
+    let t138 = fma(-t28, t134, t31 * t133);
+    let t139 = fma(-t31, t132, t25 * t134);
+    let t140 = fma(-t25, t133, t28 * t132);
+    let t141 = fma(-t28, t137, fma(t31, t136, fma(-t130, t134, t131 * t133)));
+    let t142 = fma(-t31, t135, fma(t25, t137, fma(-t131, t132, t129 * t134)));
+    let t143 = fma(-t25, t136, fma(t28, t135, fma(-t129, t133, t130 * t132)));
+    let t144 = fma(p.i5zz * t34, t34, fma(p.i5yy * t33, t33, p.i5xx * t32 * t32));
+    let t145 = fma(p.i5zz * t34, t37, fma(p.i5yy * t33, t36, p.i5xx * t32 * t35));
+    let t146 = fma(p.i5zz * t34, t40, fma(p.i5yy * t33, t39, p.i5xx * t32 * t38));
+    let t147 = fma(p.i5zz * t37, t37, fma(p.i5yy * t36, t36, p.i5xx * t35 * t35));
+    let t148 = fma(p.i5zz * t37, t40, fma(p.i5yy * t36, t39, p.i5xx * t35 * t38));
+    let t149 = fma(p.i5zz * t40, t40, fma(p.i5yy * t39, t39, p.i5xx * t38 * t38));
+    let t150 = p.m5 * t26;
+    let t151 = p.m5 * t29;
+    let t152 = p.d3 * p.m5;
+    let t153 = p.m5 * fma(t29, t29, fma(t26, t26, t113));
+    let t154 = fma(-t26, t150, t144) + t153;
+    let t155 = fma(-t29, t150, t145);
+    let t156 = fma(-p.d3, t150, t146);
+    let t157 = fma(-t29, t151, t147 + t153);
+    let t158 = fma(-p.d3, t151, t148);
+    let t159 = fma(-p.d3, t152, t149 + t153);
+    let t160 = fma(-t29, t134, fma(p.d3, t133, t135));
+    let t161 = fma(-p.d3, t132, fma(t26, t134, t136));
+    let t162 = fma(-t26, t133, fma(t29, t132, t137));
+    let t163 = t133 * t146;
+    let t164 = t134 * t145;
+    let t165 = t132 * t148;
+    let t166 = p.m5 * t160;
+    let t167 = p.m5 * t161;
+    let t168 = p.m5 * t162;
+    let t169 = p.m5 * fma(p.d3, t162, fma(t29, t161, t26 * t160));
+    let t170 = fma(-p.d3, t37, t29 * t40);
+    let t171 = fma(-t26, t40, p.d3 * t34);
+    let t172 = fma(-t29, t34, t26 * t37);
+    let t173 = fma(dq6, t34, t132);
+    let t174 = fma(dq6, t37, t133);
+    let t175 = fma(dq6, t40, t134);
+    let t176 = fma(dq6, t170, t135);
+    let t177 = fma(dq6, t171, t136);
+    let t178 = fma(dq6, t172, t137);
+    let t179 = fma(-t37, t175, t40 * t174);
+    let t180 = fma(-t40, t173, t34 * t175);
+    let t181 = fma(-t34, t174, t37 * t173);
+    let t182 = fma(-t37, t178, fma(t40, t177, fma(-t171, t175, t172 * t174)));
+    let t183 = fma(-t40, t176, fma(t34, t178, fma(-t172, t173, t170 * t175)));
+    let t184 = fma(-t34, t177, fma(t37, t176, fma(-t170, t174, t171 * t173)));
+    let t185 = fma(p.r6z, t34, t26);
+    let t186 = fma(p.r6z, t37, t29);
+    let t187 = fma(p.r6z, t40, p.d3);
+    let t188 = fma(p.i6zz * t34, t34, fma(p.i6yy * t42, t42, p.i6xx * t41 * t41));
+    let t189 = fma(p.i6zz * t34, t37, fma(p.i6yy * t42, t44, p.i6xx * t41 * t43));
+    let t190 = fma(p.i6zz * t34, t40, fma(p.i6yy * t42, t46, p.i6xx * t41 * t45));
+    let t191 = fma(p.i6zz * t37, t37, fma(p.i6yy * t44, t44, p.i6xx * t43 * t43));
+    let t192 = fma(p.i6zz * t37, t40, fma(p.i6yy * t44, t46, p.i6xx * t43 * t45));
+    let t193 = fma(p.i6zz * t40, t40, fma(p.i6yy * t46, t46, p.i6xx * t45 * t45));
+    let t194 = p.m6 * t185;
+    let t195 = p.m6 * t186;
+    let t196 = p.m6 * t187;
+    let t197 = p.m6 * fma(t187, t187, fma(t186, t186, t185 * t185));
+    let t198 = fma(-t185, t194, t188) + t197;
+    let t199 = fma(-t186, t194, t189);
+    let t200 = fma(-t187, t194, t190);
+    let t201 = fma(-t186, t195, t191 + t197);
+    let t202 = fma(-t187, t195, t192);
+    let t203 = fma(-t187, t196, t193 + t197);
+    let t204 = fma(-t175, t186, fma(t174, t187, t176));
+    let t205 = fma(-t173, t187, fma(t175, t185, t177));
+    let t206 = fma(-t174, t185, fma(t173, t186, t178));
+    let t207 = t174 * t190;
+    let t208 = t175 * t189;
+    let t209 = t173 * t192;
+    let t210 = p.m6 * t204;
+    let t211 = p.m6 * t205;
+    let t212 = p.m6 * t206;
+    let t213 = p.m6 * fma(t187, t206, fma(t186, t205, t185 * t204));
+    let t214 = fma(-2.0 * t185, t210, fma(2.0, t213, fma(-2.0, t208, 2.0 * t207)));
+    let t0_f = fma(-t175, t191, fma(t174, t192, fma(-t173, t190, t175 * t188)));
+    let t215 = fma(-t185, t211, fma(-t186, t210, t0_f));
+    let t1_f = fma(-t175, t192, fma(t174, t193, fma(-t174, t188, t173 * t189)));
+    let t216 = fma(-t185, t212, fma(-t187, t210, t1_f));
+    let t217 = fma(-2.0 * t186, t211, fma(2.0, t213, fma(-2.0, t209, 2.0 * t208)));
+    let t2_f = fma(-t173, t193, fma(t175, t190, fma(-t174, t189, t173 * t191)));
+    let t218 = fma(-t186, t212, fma(-t187, t211, t2_f));
+    let t219 = fma(-2.0 * t187, t212, fma(2.0, t213, fma(-2.0, t207, 2.0 * t209)));
+    let t3_f = fma(t178, t195, fma(t175, t200, fma(t174, t199, t173 * t198)));
+    let t220 = fma(-t177, t196, t3_f);
+    let t4_f = fma(t176, t196, fma(t175, t202, fma(t174, t201, t173 * t199)));
+    let t221 = fma(-t178, t194, t4_f);
+    let t5_f = fma(t177, t194, fma(t175, t203, fma(t174, t202, t173 * t200)));
+    let t222 = fma(-t176, t195, t5_f);
+    let t223 = fma(t174, t196, fma(-t175, t195, p.m6 * t176));
+    let t224 = fma(t175, t194, fma(-t173, t196, p.m6 * t177));
+    let t225 = fma(t173, t195, fma(-t174, t194, p.m6 * t178));
+    let t6_f = fma(t172, t195, fma(t40, t200, fma(t37, t199, t34 * t198)));
+    let t226 = fma(-t171, t196, t6_f);
+    let t7_f = fma(t170, t196, fma(t40, t202, fma(t37, t201, t34 * t199)));
+    let t227 = fma(-t172, t194, t7_f);
+    let t8_f = fma(t171, t194, fma(t40, t203, fma(t37, t202, t34 * t200)));
+    let t228 = fma(-t170, t195, t8_f);
+    let t229 = fma(t37, t196, fma(-t40, t195, p.m6 * t170));
+    let t230 = fma(t40, t194, fma(-t34, t196, p.m6 * t171));
+    let t231 = fma(t34, t195, fma(-t37, t194, p.m6 * t172));
+    let t232 = t34 * t214;
+    let t233 = t37 * t215;
+    let t234 = t40 * t216;
+    let t235 = t34 * t215;
+    let t236 = t37 * t217;
+    let t237 = t40 * t218;
+    let t238 = t34 * t216;
+    let t239 = t37 * t218;
+    let t240 = t40 * t219;
+    let t241 = t172 * t211;
+    let t242 = t171 * t212;
+    let t243 = t170 * t212;
+    let t244 = t172 * t210;
+    let t245 = t171 * t210;
+    let t246 = t170 * t211;
+    let t247 = t40 * t211;
+    let t248 = t37 * t212;
+    let t249 = t34 * t212;
+    let t250 = t40 * t210;
+    let t251 = t37 * t210;
+    let t252 = t34 * t211;
+    let t253 = t37 * t222;
+    let t254 = t40 * t221;
+    let t255 = t40 * t220;
+    let t256 = t34 * t222;
+    let t257 = t34 * t221;
+    let t258 = t37 * t220;
+    let t259 = t171 * t225;
+    let t260 = t172 * t224;
+    let t261 = t172 * t223;
+    let t262 = t170 * t225;
+    let t263 = t170 * t224;
+    let t264 = t171 * t223;
+    let t265 = t37 * t225;
+    let t266 = t40 * t224;
+    let t267 = t40 * t223;
+    let t268 = t34 * t225;
+    let t269 = t34 * t224;
+    let t270 = t37 * t223;
+    let t9_f = fma(t184, t195, fma(t181, t200, fma(t180, t199, t179 * t198)));
+    let t10_f = fma(0.5, t233, fma(0.5, t232, fma(-t183, t196, t9_f)));
+    let t11_f = fma(-0.5, t242, fma(0.5, t241, fma(0.5, t234, t10_f)));
+    let t12_f = fma(0.5, t259, fma(-0.5, t254, fma(0.5, t253, t11_f)));
+    let t271 = fma(-0.5, t260, t12_f);
+    let t13_f = fma(t182, t196, fma(t181, t202, fma(t180, t201, t179 * t199)));
+    let t14_f = fma(0.5, t236, fma(0.5, t235, fma(-t184, t194, t13_f)));
+    let t15_f = fma(-0.5, t244, fma(0.5, t243, fma(0.5, t237, t14_f)));
+    let t16_f = fma(0.5, t261, fma(-0.5, t256, fma(0.5, t255, t15_f)));
+    let t272 = fma(-0.5, t262, t16_f);
+    let t17_f = fma(t183, t194, fma(t181, t203, fma(t180, t202, t179 * t200)));
+    let t18_f = fma(0.5, t239, fma(0.5, t238, fma(-t182, t195, t17_f)));
+    let t19_f = fma(-0.5, t246, fma(0.5, t245, fma(0.5, t240, t18_f)));
+    let t20_f = fma(0.5, t263, fma(-0.5, t258, fma(0.5, t257, t19_f)));
+    let t273 = fma(-0.5, t264, t20_f);
+    let t21_f = fma(-0.5, t247, fma(t180, t196, fma(-t181, t195, p.m6 * t182)));
+    let t274 = fma(-0.5, t266, fma(0.5, t265, fma(0.5, t248, t21_f)));
+    let t22_f = fma(-0.5, t249, fma(t181, t194, fma(-t179, t196, p.m6 * t183)));
+    let t275 = fma(-0.5, t268, fma(0.5, t267, fma(0.5, t250, t22_f)));
+    let t23_f = fma(-0.5, t251, fma(t179, t195, fma(-t180, t194, p.m6 * t184)));
+    let t276 = fma(-0.5, t270, fma(0.5, t269, fma(0.5, t252, t23_f)));
+    let t24_f = fma(0.5, t241, fma(0.5, t234, fma(0.5, t233, 0.5 * t232)));
+    let t25_f = fma(0.5, t254, fma(-0.5, t253, fma(-0.5, t242, t24_f)));
+    let t277 = fma(0.5, t260, fma(-0.5, t259, t25_f));
+    let t26_f = fma(0.5, t243, fma(0.5, t237, fma(0.5, t236, 0.5 * t235)));
+    let t27_f = fma(0.5, t256, fma(-0.5, t255, fma(-0.5, t244, t26_f)));
+    let t278 = fma(0.5, t262, fma(-0.5, t261, t27_f));
+    let t28_f = fma(0.5, t245, fma(0.5, t240, fma(0.5, t239, 0.5 * t238)));
+    let t29_f = fma(0.5, t258, fma(-0.5, t257, fma(-0.5, t246, t28_f)));
+    let t279 = fma(0.5, t264, fma(-0.5, t263, t29_f));
+    let t280 = fma(0.5, t266, fma(-0.5, t265, fma(-0.5, t247, 0.5 * t248)));
+    let t281 = fma(0.5, t268, fma(-0.5, t267, fma(-0.5, t249, 0.5 * t250)));
+    let t282 = fma(0.5, t270, fma(-0.5, t269, fma(-0.5, t251, 0.5 * t252)));
+    let t283 = p.m5 + p.m6;
+    let t284 = t150 + t194;
+    let t285 = t151 + t195;
+    let t286 = t152 + t196;
+    let t287 = t154 + t198;
+    let t288 = t155 + t199;
+    let t289 = t156 + t200;
+    let t290 = t157 + t201;
+    let t291 = t158 + t202;
+    let t292 = t159 + t203;
+    let t293 = t166 + t210;
+    let t294 = t167 + t211;
+    let t295 = t168 + t212;
+    let t30_f = fma(-t134, t147, fma(t133, t148, fma(-t132, t146, t134 * t144)));
+    let t296 = fma(-t26, t167, fma(-t29, t166, t30_f)) + t215;
+    let t31_f = fma(-t134, t148, fma(t133, t149, fma(-t133, t144, t132 * t145)));
+    let t297 = fma(-t26, t168, fma(-p.d3, t166, t31_f)) + t216;
+    let t298 = fma(-2.0 * t29, t167, fma(2.0, t169, fma(-2.0, t165, 2.0 * t164))) + t217;
+    let t32_f = fma(-t132, t149, fma(t134, t146, fma(-t133, t145, t132 * t147)));
+    let t299 = fma(-t29, t168, fma(-p.d3, t167, t32_f)) + t218;
+    let t300 = fma(-2.0 * p.d3, t168, fma(2.0, t169, fma(-2.0, t163, 2.0 * t165)))
+        + t219;
+    let t33_f = fma(t137, t151, fma(t134, t156, fma(t133, t155, t132 * t154)));
+    let t301 = fma(-t136, t152, t33_f) + t220;
+    let t34_f = fma(t135, t152, fma(t134, t158, fma(t133, t157, t132 * t155)));
+    let t302 = fma(-t137, t150, t34_f) + t221;
+    let t35_f = fma(t136, t150, fma(t134, t159, fma(t133, t158, t132 * t156)));
+    let t303 = fma(-t135, t151, t35_f) + t222;
+    let t304 = fma(t133, t152, fma(-t134, t151, p.m5 * t135)) + t223;
+    let t305 = fma(t134, t150, fma(-t132, t152, p.m5 * t136)) + t224;
+    let t306 = fma(t132, t151, fma(-t133, t150, p.m5 * t137)) + t225;
+    let t36_f = fma(t131, t285, fma(t31, t289, fma(t28, t288, t25 * t287)));
+    let t307 = fma(-t130, t286, t36_f);
+    let t37_f = fma(t129, t286, fma(t31, t291, fma(t28, t290, t25 * t288)));
+    let t308 = fma(-t131, t284, t37_f);
+    let t38_f = fma(t130, t284, fma(t31, t292, fma(t28, t291, t25 * t289)));
+    let t309 = fma(-t129, t285, t38_f);
+    let t310 = fma(t28, t286, fma(-t31, t285, t129 * t283));
+    let t311 = fma(t31, t284, fma(-t25, t286, t130 * t283));
+    let t312 = fma(t25, t285, fma(-t28, t284, t131 * t283));
+    let t313 = t25
+        * (fma(-2.0 * t26, t166, fma(2.0, t169, fma(-2.0, t164, 2.0 * t163))) + t214);
+    let t314 = t28 * t296;
+    let t315 = t31 * t297;
+    let t316 = t25 * t296;
+    let t317 = t28 * t298;
+    let t318 = t31 * t299;
+    let t319 = t25 * t297;
+    let t320 = t28 * t299;
+    let t321 = t31 * t300;
+    let t322 = t131 * t294;
+    let t323 = t130 * t295;
+    let t324 = t129 * t295;
+    let t325 = t131 * t293;
+    let t326 = t130 * t293;
+    let t327 = t129 * t294;
+    let t328 = t31 * t294;
+    let t329 = t28 * t295;
+    let t330 = t25 * t295;
+    let t331 = t31 * t293;
+    let t332 = t28 * t293;
+    let t333 = t25 * t294;
+    let t334 = t28 * t303;
+    let t335 = t31 * t302;
+    let t336 = t31 * t301;
+    let t337 = t25 * t303;
+    let t338 = t25 * t302;
+    let t339 = t28 * t301;
+    let t340 = t130 * t306;
+    let t341 = t131 * t305;
+    let t342 = t131 * t304;
+    let t343 = t129 * t306;
+    let t344 = t129 * t305;
+    let t345 = t130 * t304;
+    let t346 = t28 * t306;
+    let t347 = t31 * t305;
+    let t348 = t31 * t304;
+    let t349 = t25 * t306;
+    let t350 = t25 * t305;
+    let t351 = t28 * t304;
+    let t39_f = fma(t141, t286, fma(t140, t291, fma(t139, t290, t138 * t288)));
+    let t40_f = fma(0.5, t317, fma(0.5, t316, fma(-t143, t284, t39_f)));
+    let t41_f = fma(-0.5, t325, fma(0.5, t324, fma(0.5, t318, t40_f)));
+    let t42_f = fma(0.5, t342, fma(-0.5, t337, fma(0.5, t336, t41_f)));
+    let t352 = fma(-0.5, t343, t42_f);
+    let t43_f = fma(t142, t284, fma(t140, t292, fma(t139, t291, t138 * t289)));
+    let t44_f = fma(0.5, t320, fma(0.5, t319, fma(-t141, t285, t43_f)));
+    let t45_f = fma(-0.5, t327, fma(0.5, t326, fma(0.5, t321, t44_f)));
+    let t46_f = fma(0.5, t344, fma(-0.5, t339, fma(0.5, t338, t45_f)));
+    let t353 = fma(-0.5, t345, t46_f);
+    let t47_f = fma(-0.5, t328, fma(t139, t286, fma(-t140, t285, t141 * t283)));
+    let t354 = fma(-0.5, t347, fma(0.5, t346, fma(0.5, t329, t47_f)));
+    let t48_f = fma(-0.5, t330, fma(t140, t284, fma(-t138, t286, t142 * t283)));
+    let t355 = fma(-0.5, t349, fma(0.5, t348, fma(0.5, t331, t48_f)));
+    let t49_f = fma(0.5, t324, fma(0.5, t318, fma(0.5, t317, 0.5 * t316)));
+    let t50_f = fma(0.5, t337, fma(-0.5, t336, fma(-0.5, t325, t49_f)));
+    let t356 = fma(0.5, t343, fma(-0.5, t342, t50_f));
+    let t51_f = fma(0.5, t326, fma(0.5, t321, fma(0.5, t320, 0.5 * t319)));
+    let t52_f = fma(0.5, t339, fma(-0.5, t338, fma(-0.5, t327, t51_f)));
+    let t357 = fma(0.5, t345, fma(-0.5, t344, t52_f));
+    let t358 = fma(0.5, t347, fma(-0.5, t346, fma(-0.5, t328, 0.5 * t329)));
+    let t359 = fma(0.5, t349, fma(-0.5, t348, fma(-0.5, t330, 0.5 * t331)));
+    let t360 = p.m4 + t283;
+    let t361 = t110 + t284;
+    let t362 = t111 + t285;
+    let t363 = t112 + t286;
+    let t364 = t116 + t288;
+    let t365 = t117 + t289;
+    let t366 = t118 + t290;
+    let t367 = t119 + t291;
+    let t368 = t120 + t292;
+    let t369 = t125 + t293;
+    let t370 = t126 + t294;
+    let t371 = t127 + t295;
+    let t372 = fma(-2.0 * t103, t126, fma(2.0, t128, fma(-2.0, t124, 2.0 * t66 * t105)))
+        + t298;
+    let t53_f = fma(-t91, t109, fma(t66, t106, fma(-t92, t105, t91 * t107)));
+    let t373 = fma(-t103, t127, fma(-p.d3, t126, t53_f)) + t299;
+    let t54_f = fma(t95, t111, fma(t66, t117, fma(t92, t116, t91 * t115)));
+    let t374 = fma(-t94, t112, t54_f) + t301;
+    let t375 = fma(t92, t112, fma(-t66, t111, p.m4 * t93)) + t304;
+    let t376 = fma(t66, t110, fma(-t91, t112, p.m4 * t94)) + t305;
+    let t377 = fma(t91, t111, fma(-t92, t110, p.m4 * t95)) + t306;
+    let t378 = fma(-t89, t363, fma(t90, t362, fma(t22, t364, t19 * (t115 + t287))));
+    let t379 = fma(-t90, t361, fma(t88, t363, fma(t22, t366, t19 * t364)));
+    let t380 = fma(-t88, t362, fma(t89, t361, fma(t22, t367, t19 * t365)));
+    let t381 = fma(t22, t363, t88 * t360);
+    let t382 = fma(-t19, t363, t89 * t360);
+    let t383 = fma(t19, t362, fma(-t22, t361, t90 * t360));
+    let t55_f = fma(-t66, t107, fma(t92, t108, fma(-t91, t106, t66 * t104)));
+    let t384 = t19 * (fma(-t102, t126, fma(-t103, t125, t55_f)) + t296);
+    let t385 = t22 * t372;
+    let t56_f = fma(-t66, t108, fma(t92, t109, fma(-t92, t104, t91 * t105)));
+    let t386 = t19 * (fma(-t102, t127, fma(-p.d3, t125, t56_f)) + t297);
+    let t387 = t22 * t373;
+    let t388 = t88 * t371;
+    let t389 = t90 * t369;
+    let t390 = t89 * t369;
+    let t391 = t88 * t370;
+    let t392 = t22 * t371;
+    let t393 = t19 * t371;
+    let t57_f = fma(t94, t110, fma(t66, t120, fma(t92, t119, t91 * t117)));
+    let t394 = t19 * (fma(-t93, t111, t57_f) + t303);
+    let t58_f = fma(t93, t112, fma(t66, t119, fma(t92, t118, t91 * t116)));
+    let t395 = t19 * (fma(-t95, t110, t58_f) + t302);
+    let t396 = t22 * t374;
+    let t397 = t90 * t375;
+    let t398 = t88 * t377;
+    let t399 = t88 * t376;
+    let t400 = t89 * t375;
+    let t401 = t22 * t377;
+    let t402 = t19 * t377;
+    let t59_f = fma(t99, t363, fma(t98, t367, fma(t97, t366, t96 * t364)));
+    let t60_f = fma(0.5, t385, fma(0.5, t384, fma(-t101, t361, t59_f)));
+    let t61_f = fma(-0.5, t394, fma(-0.5, t389, fma(0.5, t388, t60_f)));
+    let t403 = fma(-0.5, t398, fma(0.5, t397, t61_f));
+    let t62_f = fma(t100, t361, fma(t98, t368, fma(t97, t367, t96 * t365)));
+    let t63_f = fma(0.5, t387, fma(0.5, t386, fma(-t99, t362, t62_f)));
+    let t64_f = fma(0.5, t395, fma(-0.5, t391, fma(0.5, t390, t63_f)));
+    let t404 = fma(-0.5, t400, fma(0.5, t399, fma(-0.5, t396, t64_f)));
+    let t65_f = fma(-0.5, t389, fma(0.5, t388, fma(0.5, t385, 0.5 * t384)));
+    let t405 = fma(0.5, t398, fma(-0.5, t397, fma(0.5, t394, t65_f)));
+    let t66_f = fma(-0.5, t391, fma(0.5, t390, fma(0.5, t387, 0.5 * t386)));
+    let t67_f = fma(-0.5, t399, fma(0.5, t396, fma(-0.5, t395, t66_f)));
+    let t406 = fma(0.5, t400, t67_f);
+    let t407 = p.m3 + t360;
+    let t408 = t76 + t361;
+    let t409 = t77 + t362;
+    let t410 = t78 + t363;
+    let t411 = t80 + t364;
+    let t412 = t81 + t365;
+    let t413 = -t74 * t77 + t367;
+    let t414 = fma(-t74, t78, p.i3yy + t79) + t368;
+    let t415 = fma(p.m3, t82, t369);
+    let t416 = t85 + t370;
+    let t417 = fma(-t73, t86, fma(-t74, t85, -dq1 * t75)) + t373;
+    let t418 = fma(-2.0 * t74, t86, 2.0 * t87)
+        + (fma(-2.0 * p.d3, t127, fma(2.0, t128, fma(-2.0 * t92, t106, 2.0 * t124)))
+            + t300);
+    let t419 = fma(-t68, t78, fma(t66, t81, dq1 * t80)) + t374;
+    let t420 = fma(dq1, t78, fma(-t66, t77, p.m3 * t67)) + t375;
+    let t421 = fma(t66, t76, p.m3 * t68) + t376;
+    let t422 = fma(-t15, t409, fma(t65, t408, t414));
+    let t423 = fma(t15, t407, -t409);
+    let t424 = fma(t65, t407, t408);
+    let t425 = t15 * (t86 + t371);
+    let t426 = t65 * t415;
+    let t427 = t15 * t416;
+    let t428 = t15 * (-dq1 * t76 + t377);
+    let t429 = t15 * t421;
+    let t430 = t65 * t420;
+    let t68_f = fma(t69, t410, fma(dq1, t411, fma(0.5, t419, 0.5 * t417)));
+    let t431 = fma(-0.5, t428, fma(0.5, t425, fma(-t71, t408, t68_f)));
+    let t69_f = fma(-t69, t409, fma(t70, t408, fma(dq1, t412, 0.5 * t418)));
+    let t70_f = fma(0.5, t429, fma(-0.5, t427, fma(0.5, t426, t69_f)));
+    let t432 = fma(-0.5, t430, t70_f);
+    let t433 = fma(0.5, t428, fma(0.5, t425, fma(-0.5, t419, 0.5 * t417)));
+    let t71_f = fma(-0.5, t429, fma(-0.5, t427, fma(0.5, t426, 0.5 * t418)));
+    let t434 = fma(0.5, t430, t71_f);
+    let t435 = fma(-t53, t63, fma(-p.r2z, t62, -dq1 * t54)) + t417;
+    let t436 = fma(dq2, t59, dq1 * t58) + t419;
+    let t437 = fma(dq1, t58 + t411, fma(0.5, t436, 0.5 * t435));
+    let t438 = fma(-0.5, t436, 0.5 * t435);
+    let t439 = p.i1yy
+        + (fma(-t53, t56, fma(p.i2yy * t11, t11, p.i2xx * t14 * t14) + t57)
+            + (fma(-t73, t77, fma(p.i3zz * t22, t22, p.i3xx * t21 * t21) + t79) + t366));
+    let t440 = 0.5
+        * (fma(-2.0 * t53, t62, fma(2.0, t64, 2.0 * dq2 * t54))
+            + (fma(-2.0 * t73, t85, fma(2.0, t87, 2.0 * t66 * t75)) + t372));
+    let t441 = fma(0.5, fma(-2.0 * p.r2z, t63, 2.0 * t64) + t418, dq1 * (t59 + t412));
+    let t442 = dq1 * fma(-t65, t410, t412);
+    let t443 = t434 + t442;
+    let t72_f = fma(
+        t15,
+        fma(-0.5, t416, 0.5 * t421),
+        fma(t70, t424, fma(t69, t423, t434 + t442)),
     );
-    let t108 = fma(p.m3, t81 - t38, t0_f);
-    let t109 = t2 * t96;
-    let t110 = fma(p.a2, t94, fma(2.0, t109, t3 * t108));
-    let t111 = fma(t1, t110, t0 * t100);
-    let t112 = t2 * t99;
-    let t113 = p.m2 * p.r2x;
-    let t114 = p.r2x * p.r2x;
-    let t115 = fma(
-        p.m2,
-        t35 - t114,
-        fma(
-            p.a2,
-            fma(-2.0, t113, fma(p.a2, -p.m2 - p.m3 - p.m4 - p.m5 - p.m6, 2.0 * t112)),
-            fma(
-                2.0,
-                t71,
-                p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz
-                    - p.i6zz + t49 + t50 + t52 + t65,
-            ) + t75 + t80 + t82 + t83,
-        ),
+    let t444 = fma(t65, fma(-0.5, t420, 0.5 * t415), t72_f);
+    let t73_f = fma(0.5, t392, fma(t97, t363, fma(-t98, t362, t99 * t360)));
+    let t74_f = fma(-0.5, t393, fma(t98, t361, fma(-t96, t363, t100 * t360)));
+    let t445 = fma(t65, fma(-0.5, t402, t74_f), fma(t15, fma(0.5, t401, t73_f), t404));
+    let t446 = fma(t65, t355, fma(t15, t354, t353));
+    let t447 = fma(t65, t275, fma(t15, t274, t273));
+    let t448 = dq1 * t378;
+    let t449 = t406 + t448;
+    let t75_f = fma(t71, t383, fma(t70, t382, fma(t69, t381, t406 + t448)));
+    let t450 = fma(
+        t65,
+        fma(-0.5, t393, 0.5 * t402),
+        fma(t15, fma(-0.5, t401, 0.5 * t392), t75_f),
     );
-    let t116 = fma(t6, t53, t87);
-    let t117 = t4 * t116;
-    let t118 = t5 * t8 * t9 * t63;
-    let t119 = t117 + t118;
-    let t120 = t7 * t119;
-    let t121 = t107 - t78 - t79 - t93;
-    let t122 = t2 * t121;
-    let t123 = p.a3 * t121;
-    let t124 = fma(
-        -p.m2 * p.r2x,
-        p.r2y,
-        fma(p.a2, fma(-p.m2, p.r2y, t122), t120 - t95) + t123,
+    let t76_f = fma(t143, t285, fma(t140, t289, fma(t139, t288, t138 * t287)));
+    let t77_f = fma(0.5, t314, fma(0.5, t313, fma(-t142, t286, t76_f)));
+    let t78_f = fma(-0.5, t323, fma(0.5, t322, fma(0.5, t315, t77_f)));
+    let t79_f = fma(0.5, t340, fma(-0.5, t335, fma(0.5, t334, t78_f)));
+    let t80_f = fma(-0.5, t332, fma(t138, t285, fma(-t139, t284, t143 * t283)));
+    let t81_f = fma(
+        t89,
+        t355,
+        fma(t88, t354, fma(t22, t352, t19 * fma(-0.5, t341, t79_f))),
     );
-    let t125 = fma(2.0 * t0, t124, fma(t1, t115, 2.0 * t3 * t111));
-    let t126 = t3 * t84;
-    let t127 = t120 - t95 + t123;
-    let t128 = fma(2.0 * p.a2, t121, fma(2.0 * t2, t127, t126));
-    let t129 = t74 - t98 + t106;
-    let t130 = t2 * t129;
-    let t131 = p.a2 * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6);
-    let t132 = p.m6 * p.r6z * (t39 - t40);
-    let t133 = fma(2.0, t132, t54);
-    let t134 = t4 * t61;
-    let t135 = t5 * t6 * t8 * t9 * t90;
-    let t136 = fma(2.0, t135, t134 - t48);
-    let t137 = fma(p.m3 * p.r3y, t37, fma(p.d3, t99, fma(t5, t136, t6 * t8 * t9 * t63)));
-    let t138 = t2 * t137;
-    let t139 = t5 * t116;
-    let t140 = t4 * t8 * t9 * t90;
-    let t141 = t139 + t140;
-    let t142 = p.m3 * p.r3y * p.r3z;
-    let t143 = fma(p.d3, t94, t7 * t141) - t142;
-    let t144 = fma(
-        -p.m2 * p.r2x,
-        p.r2z,
-        fma(
-            p.a2,
-            fma(-p.m6 * p.r6z * t5, t7, fma(p.m3, p.r3y, fma(-p.m2, p.r2z, p.d3 * t72))),
-            fma(t3, t143, t138),
-        ),
+    let t451 = fma(t90, fma(-0.5, t351, fma(0.5, t350, fma(0.5, t333, t80_f))), t81_f);
+    let t82_f = fma(t89, t275, fma(t88, t274, fma(t22, t272, t19 * t271)));
+    let t452 = fma(t90, t276, t82_f);
+    let t453 = dq1 * t307;
+    let t454 = t357 + t453;
+    let t83_f = fma(t71, t312, fma(t70, t311, fma(t69, t310, t357 + t453)));
+    let t455 = fma(t65, t359, fma(t15, t358, t83_f));
+    let t84_f = fma(0.5, t322, fma(0.5, t315, fma(0.5, t314, 0.5 * t313)));
+    let t85_f = fma(0.5, t335, fma(-0.5, t334, fma(-0.5, t323, t84_f)));
+    let t86_f = fma(t99, t310, fma(t98, t309, fma(t97, t308, t96 * t307)));
+    let t87_f = fma(
+        t19,
+        fma(0.5, t341, fma(-0.5, t340, t85_f)),
+        fma(t101, t312, fma(t100, t311, t86_f)),
     );
-    let t145 = t3 * t137;
-    let t146 = t5 * t88;
-    let t147 = t4 * t8 * t9 * t63;
-    let t148 = t146 + t147;
-    let t149 = t7 * t148;
-    let t150 = fma(p.d3, t121, t142 + t149);
-    let t151 = fma(-p.m2 * p.r2y, p.r2z, fma(t2, t150, t145));
-    let t152 = fma(-p.a3 * p.m6, p.r6z, t4 * t7 * t53);
-    let t153 = t3 * t152;
-    let t154 = fma(t2, t88, t153);
-    let t155 = t2 * t152;
-    let t156 = fma(t3, t116, t155);
-    let t157 = fma(t1, t156, t0 * t154);
-    let t158 = fma(t1 * t2, t60, t0 * t3 * t60);
-    let t159 = fma(p.i6yy, -t12 - t13, p.i6xx * (t12 + t13));
-    let t160 = fma(2.0 * t5 * t6 * t8 * t9, t159, fma(t4, t158, t7 * t157));
-    let t161 = t3 * t99;
-    let t162 = t122 + t161;
-    let t163 = fma(t3, t94, t112);
-    let t164 = t23 - t24;
-    let t165 = fma(t1, t164, t28);
-    let t166 = t17 + t18;
-    let t167 = fma(t0, t166, t29);
-    let t168 = fma(p.i6yy, t167, p.i6xx * t165);
-    let t169 = t3 * t37;
-    let t170 = p.r3z * t2;
-    let t171 = t169 + t170;
-    let t172 = fma(-p.r3z, t3, t2 * t37);
-    let t173 = t3 * t119;
-    let t174 = t54 + t132;
-    let t175 = fma(-p.a2 * p.m6 * p.r6z, t4, fma(t2, t174, t173));
-    let t176 = t2 * t119;
-    let t177 = fma(p.m6 * p.r6z, t40 - t39, t68);
-    let t178 = fma(t3, t177, t176);
-    let t179 = fma(t1, t178, t0 * t175);
-    let t180 = p.i4yy + p.i5zz + p.i6zz;
-    let t181 = -p.i4yy - p.i5zz - p.i6zz;
-    let t182 = p.i6yy * t51;
-    let t183 = fma(p.m6 * p.r6z, fma(p.d4, t6, p.r6z), p.i5yy + t46) + t182;
-    let t184 = t3 * t183;
-    let t185 = fma(-p.a3, t2, -p.a2);
-    let t186 = fma(p.m6 * p.r6z * t6, t185, t184);
-    let t187 = fma(p.a3 * p.m6 * p.r6z * t3, t6, t2 * t183);
-    let t188 = fma(t1, t187, t0 * t186);
-    let t189 = -t20 - t21;
-    let t190 = t15 - t14;
-    let t191 = t1 * t190;
-    let t192 = fma(t0, t189, t191);
-    let t193 = fma(p.i6yy, t31, p.i6xx * t192);
-    let t194 = t0 * t190;
-    let t195 = t27 + t194;
-    let t196 = t3 * t121;
-    let t197 = p.a3 * (fma(-2.0, t98, 2.0 * t74) + t106);
-    let t198 = p.m3 * (t38 + t81);
-    let t199 = fma(p.m6 * p.r6z, t36 - p.d4, t86);
-    let t200 = fma(t5, t199, t147);
-    let t201 = fma(p.m6 * p.r6z, fma(t6, t41, p.r6z), p.i5yy + t46 + t182);
-    let t202 = fma(-p.a2, t2, -p.a3);
-    let t203 = t7 * t8 * t9 * t63;
-    let t204 = t0 * t125;
-    let t205 = t1
-        * fma(-2.0 * t1, t124, fma(t0, t115, 2.0 * t3 * fma(-t1, t100, t0 * t110)));
-    let t206 = t1
-        * fma(
-            -2.0 * p.a2 * t0 * t3,
-            t121,
-            fma(
-                -2.0 * p.a2 * t1 * t3,
-                t99,
-                fma(
-                    2.0 * t3,
-                    fma(t1, fma(-2.0, t97, t2 * t108), t0 * fma(2.0, t109, -t126)),
-                    2.0 * t2 * t111,
-                ),
-            ),
-        );
-    let t207 = t2 * t128;
-    let t208 = t3 * fma(-2.0 * t3, t127, t85);
-    let t209 = t3 * t129;
-    let t210 = p.a2 * t3 * t129;
-    let t211 = t4 * t64;
-    let t212 = t5 * fma(-2.0 * t5 * t6 * t8 * t9, t63, t134);
-    let t213 = p.a3 * p.m6 * p.r6z * t5 * t7;
-    let t214 = fma(-2.0, t213, t211 + t212);
-    let t215 = t140 - t146;
-    let t216 = t4 * t103;
-    let t217 = t5 * fma(-2.0, t135, t4 * t101);
-    let t218 = p.a2 * p.m6 * p.r6z * t2 * t5 * t7;
-    let t219 = t147 - t139;
-    let t220 = t1
-        * fma(
-            2.0 * t0 * t7,
-            t219,
-            fma(
-                t1,
-                fma(-2.0, t218, fma(-2.0, t213, t211 + t212)),
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(2.0 * t2 * t7, t215, t3 * (fma(2.0, t213, t216) + t217)),
-                        t0
-                            * fma(
-                                -p.a2 * p.m6 * p.r6z * t5,
-                                t7,
-                                fma(2.0 * t3 * t7, t215, t2 * t214),
-                            ),
-                    ),
-            ),
-        );
-    let t221 = t3 * fma(2.0 * t2 * t7, t219, t3 * t214);
-    let t222 = p.m6 * p.r6z * t7 * t44;
-    let t223 = t6 * t7 * t53;
-    let t224 = t5 * fma(-2.0 * t4 * t7 * t8 * t9, t63, 2.0 * t5 * t6 * t7 * t53);
-    let t225 = t6 * t70;
-    let t226 = t6 * t7 * t67;
-    let t227 = p.d4 * p.m6 * p.r6z * t7;
-    let t228 = fma(-2.0, t227, fma(2.0, t226, fma(2.0, t225, t224)));
-    let t229 = fma(-t4 * t7 * t7, t67, fma(t6, t92, -t48));
-    let t230 = t5 * fma(-2.0 * t4 * t7 * t8 * t9, t90, 2.0 * t5 * t6 * t7 * t67);
-    let t231 = p.a2 * p.m6 * p.r6z * t7;
-    let t232 = p.m6 * p.r6z * t2 * t4 * t6;
-    let t233 = p.a2 * p.m6 * p.r6z * t2 * t4 * t6;
-    let t234 = t6 * t119;
-    let t235 = t4 * t7 * t7 * t53;
-    let t1_f = fma(-2.0, t227, fma(2.0, t226, fma(2.0, t225, t224)));
-    let t236 = t1
-        * fma(
-            2.0 * t0,
-            fma(p.a2 * p.m6 * p.r6z * t2, t7, t48 + t234 - t235),
-            fma(
-                t1,
-                fma(2.0, t233, t1_f),
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(
-                            2.0 * t2,
-                            t229,
-                            t3 * fma(2.0 * t6, t105, fma(2.0, t227, 2.0 * t223) + t230),
-                        ) - t231,
-                        t0
-                            * fma(
-                                p.a2 * p.m6 * p.r6z * t4,
-                                t6,
-                                fma(2.0 * t3, t229, t2 * t228),
-                            ),
-                    ),
-            ),
-        );
-    let t237 = t3 * fma(2.0 * t2, t48 + t234 - t235, fma(t3, t228, 2.0 * t231));
-    let t238 = t6 * t133;
-    let t239 = p.i6yy * t8 * t9;
-    let t240 = p.i6xx * t8 * t9;
-    let t241 = fma(-2.0, t240, 2.0 * t239);
-    let t242 = t7 * t7 * t241;
-    let t243 = fma(-4.0, t239, 4.0 * t240) + t242;
-    let t244 = fma(-2.0, t239, 2.0 * t240);
-    let t245 = t7 * t7 * t244;
-    let t246 = fma(
-        2.0,
-        t245,
-        fma(
-            t5,
-            fma(
-                2.0 * t4 * t6 * t8 * t8,
-                t63,
-                fma(-2.0 * t4 * t6 * t9 * t9, t63, t5 * t243),
-            ),
-            fma(-2.0, t240, 2.0 * t239),
-        ),
+    let t88_f = fma(t89, t359, fma(t88, t358, fma(t22, t356, t87_f)));
+    let t456 = fma(
+        t90,
+        fma(0.5, t351, fma(-0.5, t350, fma(-0.5, t332, 0.5 * t333))),
+        t88_f,
     );
-    let t247 = fma(t5 * t8 * t8, t90, fma(-t5 * t9 * t9, t90, t4 * t6 * t244));
-    let t248 = t5
-        * fma(
-            2.0 * t4 * t6 * t8 * t8,
-            t90,
-            fma(-2.0 * t4 * t6 * t9 * t9, t90, t5 * (fma(-4.0, t240, 4.0 * t239) + t245)),
-        );
-    let t249 = fma(t5 * t8 * t8, t63, fma(-t5 * t9 * t9, t63, t4 * t6 * t241));
-    let t250 = t1
-        * fma(
-            2.0 * t0 * t7,
-            t249,
-            fma(
-                t1,
-                t246,
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(
-                            2.0 * t2 * t7,
-                            t247,
-                            t3 * (fma(2.0, t242, fma(-2.0, t239, 2.0 * t240)) + t248),
-                        ),
-                        t0 * fma(2.0 * t3 * t7, t247, t2 * t246),
-                    ),
-            ),
-        );
-    let t251 = t3 * fma(2.0 * t2 * t7, t249, t3 * t246);
-    let t252 = t1 * fma(t2, t143, -t145);
-    let t253 = t0 * fma(-t3, t150, t138);
-    let t254 = fma(
-        -p.d3 * p.m6 * p.r6z * t5,
-        t7,
-        fma(t5, fma(2.0, t102, -t62), t4 * t136),
-    );
-    let t255 = t1
-        * fma(-p.a2 * p.m6 * p.r6z * t4, t7, fma(t3 * t7, t117 - t91, t2 * t254));
-    let t256 = t89 - t118;
-    let t257 = t0 * fma(t2 * t7, t256, t3 * t254);
-    let t258 = p.a3 * p.m6 * p.r6z * t6;
-    let t259 = t5 * t7 * t8 * t9 * t90;
-    let t260 = fma(
-        p.d3 * p.m6 * p.r6z * t4,
-        t6,
-        fma(t5, fma(-2.0, t259, fma(2.0 * t4 * t6 * t7, t53, -t258)), -t203),
-    );
-    let t261 = p.d3 * p.m6 * p.r6z * t7;
-    let t262 = t1
-        * fma(
-            -p.a2 * p.m6 * p.r6z * t5,
-            t6,
-            fma(t3, fma(-t5 * t7 * t7, t53, t6 * t141) - t261, t2 * t260),
-        );
-    let t263 = t6 * t148;
-    let t264 = t5 * t7 * t7 * t67;
-    let t265 = t0 * fma(t2, t261 + t263 - t264, t3 * t260);
-    let t266 = t5 * t6 * t9 * t9 * t90;
-    let t267 = t5 * t6 * t8 * t8 * t90;
-    let t268 = fma(
-        t5,
-        fma(2.0, t267, fma(-2.0, t266, t4 * t243)),
-        fma(-t6 * t9 * t9, t63, t6 * t8 * t8 * t63),
-    );
-    let t269 = t1
-        * fma(
-            t3 * t7,
-            fma(t4 * t8 * t8, t90, fma(-t4 * t9 * t9, t90, t5 * t6 * t241)),
-            t2 * t268,
-        );
-    let t270 = fma(t4 * t8 * t8, t63, fma(-t4 * t9 * t9, t63, t5 * t6 * t244));
-    let t271 = t7 * t270;
-    let t272 = t0 * fma(t2 * t7, t270, t3 * t268);
-    let t273 = t4 * fma(-t1 * t3, t60, t0 * t2 * t60);
-    let t274 = t5 * t6 * t8 * t9 * fma(p.i6yy, t11 - t10, p.i6xx * (t10 - t11));
-    let t275 = t5 * fma(2.0, t274, fma(t7, fma(-t1, t154, t0 * t156), t273));
-    let t276 = p.d3 * fma(-t1, t162, t0 * t163);
-    let t277 = t0 * t164;
-    let t278 = t1 * t166;
-    let t279 = t8 * t9 * fma(p.i6yy, t33 - t278, p.i6xx * (t277 - t32));
-    let t280 = t0 * t172;
-    let t281 = p.m3 * p.r3y * fma(-t1, t171, t280);
-    let t282 = t8 * t9 * fma(p.i6yy, t34, p.i6xx * (t277 + t278));
-    let t283 = t4 * t160;
-    let t284 = t5
-        * fma(
-            2.0 * t4 * t6 * t8 * t9,
-            t159,
-            fma(-t5, t158, t7 * fma(-t1 * t2 * t5 * t7, t53, -t0 * t3 * t5 * t7 * t53)),
-        );
-    let t285 = p.d3
-        * fma(-p.m6 * p.r6z * t1 * t2 * t5, t7, -p.m6 * p.r6z * t0 * t3 * t5 * t7);
-    let t286 = t0 * t2 * t5 * t7;
-    let t287 = t1 * t3 * t5 * t7;
-    let t288 = t8 * t9 * fma(p.i6yy, t287 - t286, p.i6xx * (t286 - t287));
-    let t289 = t5
-        * fma(
-            -2.0 * t5 * t7 * t8 * t9,
-            t159,
-            fma(
-                t7,
-                fma(
-                    t1,
-                    fma(-t3 * t7, t53, t2 * t4 * t6 * t53),
-                    t0 * fma(-t2 * t7, t67, t3 * t4 * t6 * t53),
-                ),
-                t6 * t157,
-            ),
-        );
-    let t290 = p.m6 * p.r6z * t3 * t7;
-    let t291 = p.d3
-        * fma(
-            t1,
-            t232 - t290,
-            t0 * fma(p.m6 * p.r6z * t3 * t4, t6, p.m6 * p.r6z * t2 * t7),
-        );
-    let t292 = t1 * t189;
-    let t293 = fma(-4.0, t239, 4.0 * t240);
-    let t294 = t5
-        * fma(
-            2.0 * t5 * t6 * t8 * t8,
-            t159,
-            fma(
-                -2.0 * t5 * t6 * t9 * t9,
-                t159,
-                fma(
-                    t4,
-                    fma(t1 * t2, t293, t0 * t3 * t293),
-                    t7
-                        * fma(
-                            t1,
-                            fma(t3 * t6, t241, t2 * t4 * t7 * t241),
-                            t0 * fma(t3 * t4 * t7, t241, t2 * t6 * t244),
-                        ),
-                ),
-            ),
-        );
-    let t295 = t9 * t9 * t168;
-    let t296 = t8 * t8 * t168;
-    let t297 = t7 * fma(-t1, t175, t0 * t178);
-    let t298 = t1 * t2 * t180;
-    let t299 = t0 * t3 * t181;
-    let t300 = t7 * fma(t1, fma(t2, t177, -t173), t0 * fma(-t3, t174, t176));
-    let t301 = t0 * t3 * t180;
-    let t302 = t1 * t2 * t181;
-    let t303 = t6 * t179;
-    let t304 = t7
-        * fma(
-            t1,
-            fma(-t2 * t4 * t7, t53, t3 * t6 * t67),
-            t0 * fma(-t3 * t4 * t7, t53, t2 * t6 * t53),
-        );
-    let t305 = t7
-        * fma(t1, fma(t3 * t7, t244, t2 * t249), t0 * fma(t2 * t7, t241, t3 * t249));
-    let t306 = t0 * t187;
-    let t307 = t5 * fma(-t1, t186, t306);
-    let t308 = t8 * t9 * fma(p.i6yy, t26 - t27, p.i6xx * (t194 - t292));
-    let t309 = p.d3 * p.m6 * p.r6z * (t30 - t191);
-    let t310 = t5 * fma(t1, fma(p.a3 * p.m6 * p.r6z * t2, t6, -t184), t306);
-    let t311 = p.d3 * p.m6 * p.r6z * t31;
-    let t312 = t4 * t188;
-    let t313 = t0 * t3 * t5 * t6;
-    let t314 = t1 * t2 * t5 * t6;
-    let t315 = t8 * t9 * fma(p.i6yy, -t313 - t314, p.i6xx * (t313 + t314));
-    let t316 = p.d3 * p.m6 * p.r6z * fma(-t1 * t3 * t5, t6, t0 * t2 * t5 * t6);
-    let t317 = t5 * fma(t1 * t2, t244, t0 * t3 * t244);
-    let t318 = t9 * t9 * t193;
-    let t319 = t8 * t8 * t193;
-    let t320 = p.i6zz * (t28 - t29);
-    let t321 = p.i6zz * t165;
-    let t322 = p.i6zz * fma(t0 * t3 * t5, t7, t1 * t2 * t5 * t7);
-    let t323 = p.i6zz * t192;
-    let t324 = fma(-2.0, t209, 2.0 * t122);
-    let t325 = p.a2 * fma(-2.0, t232, 2.0 * t290);
-    let t326 = p.a3 * p.m6 * p.r6z * t4 * t6;
-    let t327 = p.a2 * (t290 - t232);
-    let t328 = t6 * t200;
-    let t329 = p.a2 * p.m6 * p.r6z * t3 * t7;
-    let t330 = t5 * t201;
-    let t331 = t4 * t244;
-    let t332 = p.i6zz * t4 * t7;
-    let t333 = p.i6zz * t5 * t6;
-    let t334 = t5 * t183;
-    let t335 = t7 * t9 * t9 * t63;
-    let t336 = t7 * t8 * t8 * t63;
-    let t337 = p.i6zz * t7;
-    let t338 = fma(0.5, t205, 0.5 * t204);
-    let t339 = fma(0.5, t208, fma(0.5, t207, 0.5 * t206)) - t210;
-    let t340 = fma(0.5, t221, fma(0.5, t220, t218)) + t222;
-    let t2_f = fma(0.5, t237, fma(0.5, t236, fma(0.5, t223, -t233)));
-    let t341 = fma(0.5, t238, t2_f);
-    let t342 = fma(0.5, t251, fma(0.5, t250, 0.5 * t242));
-    let t3_f = fma(dq5, t341, fma(dq4, t340, fma(dq3, t339, dq2 * t338)));
-    let t343 = fma(dq6, t342, t3_f);
-    let t4_f = fma(0.5, t276, fma(0.5, t275, fma(0.5, t253, 0.5 * t252)));
-    let t344 = fma(0.5, t281, fma(0.5, t279, t4_f));
-    let t5_f = fma(-0.5, t298, fma(0.5, t297, fma(0.5, t257, 0.5 * t255)));
-    let t345 = fma(0.5, t299, t5_f);
-    let t6_f = fma(0.5, t308, fma(0.5, t307, fma(0.5, t265, 0.5 * t262)));
-    let t346 = fma(0.5, t309, t6_f);
-    let t347 = fma(0.5, t320, fma(0.5, t272, 0.5 * t269));
-    let t7_f = fma(
-        dq4,
-        t345,
-        fma(dq3, t344, fma(dq2, fma(-t1, t151, t0 * t144), dq1 * t338)),
-    );
-    let t348 = fma(dq6, t347, fma(dq5, t346, t7_f));
-    let t8_f = fma(0.5, t288, fma(0.5, t285, fma(0.5, t284, 0.5 * t283)));
-    let t349 = fma(0.5, t302, fma(-0.5, t301, fma(0.5, t300, t8_f)));
-    let t9_f = fma(
-        0.5,
-        t310,
-        fma(t8 * t9, fma(p.i6yy, t26 + t292, p.i6xx * t195), fma(0.5, t291, 0.5 * t289)),
-    );
-    let t350 = fma(0.5, t311, t9_f);
-    let t351 = fma(0.5, t321, fma(0.5, t296, fma(-0.5, t295, 0.5 * t294)));
-    let t10_f = fma(
-        dq4,
-        t349,
-        fma(
-            dq3,
-            fma(
-                p.m3 * p.r3y,
-                fma(t1, -t169 - t170, t280),
-                fma(
-                    p.d3,
-                    fma(t1, fma(t2, t94, -t161), t0 * (t112 - t196)),
-                    t5
-                        * fma(
-                            t7,
-                            fma(t1, fma(t2, t116, -t153), t0 * fma(-t3, t88, t155)),
-                            fma(2.0, t274, t273),
-                        ),
-                ) + t282,
-            ),
-            fma(dq2, t344, dq1 * t339),
-        ),
-    );
-    let t352 = fma(dq6, t351, fma(dq5, t350, t10_f));
-    let t11_f = fma(0.5, t315, fma(0.5, t312, fma(0.5, t304, 0.5 * t303)));
-    let t353 = fma(0.5, t316, t11_f);
-    let t354 = fma(0.5, t322, 0.5 * t305);
-    let t12_f = fma(
-        dq4 * t7,
-        fma(
-            t1,
-            fma(p.m6 * p.r6z * t3, -t42 - t43, t2 * t219),
-            t0 * fma(p.a2 * p.m6 * p.r6z, t5, fma(p.m6 * p.r6z * t2, t44, t3 * t219)),
-        ),
-        fma(dq3, t349, fma(dq2, t345, dq1 * t340)),
-    );
-    let t355 = fma(dq6, t354, fma(dq5, t353, t12_f));
-    let t356 = fma(0.5, t323, fma(0.5, t319, fma(-0.5, t318, 0.5 * t317)));
-    let t13_f = fma(dq4, t353, fma(dq3, t350, fma(dq2, t346, dq1 * t341)));
-    let t357 = fma(
-        dq6,
-        t356,
-        fma(
-            dq5,
-            fma(
-                p.d3 * p.m6 * p.r6z,
-                t167,
-                fma(
-                    t5,
-                    fma(
-                        t1,
-                        fma(
-                            -p.a3 * p.m6 * p.r6z * t3,
-                            t7,
-                            -p.d4 * p.m6 * p.r6z * t2 * t7,
-                        ),
-                        t0
-                            * fma(
-                                -p.m6 * p.r6z * t7,
-                                t185,
-                                -p.d4 * p.m6 * p.r6z * t3 * t7,
-                            ),
-                    ),
-                    t282,
-                ),
-            ),
-            t13_f,
-        ),
-    );
-    let t14_f = fma(dq4, t354, fma(dq3, t351, fma(dq2, t347, dq1 * t342)));
-    let t358 = fma(dq5, t356, t14_f);
-    let t15_f = fma(-0.5, t276, fma(-0.5, t275, fma(0.5, t253, 0.5 * t252)));
-    let t359 = fma(-0.5, t281, fma(-0.5, t279, t15_f));
-    let t16_f = fma(0.5, t298, fma(-0.5, t297, fma(0.5, t257, 0.5 * t255)));
-    let t360 = fma(-0.5, t299, t16_f);
-    let t17_f = fma(-0.5, t308, fma(-0.5, t307, fma(0.5, t265, 0.5 * t262)));
-    let t361 = fma(-0.5, t309, t17_f);
-    let t362 = fma(-0.5, t320, fma(0.5, t272, 0.5 * t269));
-    let t18_f = fma(
-        dq5,
-        t361,
-        fma(dq4, t360, fma(dq3, t359, dq1 * fma(-0.5, t205, -0.5 * t204))),
-    );
-    let t363 = fma(dq6, t362, t18_f);
-    let t364 = fma(0.5, t217, fma(0.5, t216, t213)) + t218;
-    let t365 = dq4 * t364;
-    let t366 = fma(0.5, t325, fma(0.5, t230, -t227)) - t326;
-    let t367 = fma(0.5, t248, t240 - t239);
-    let t368 = dq6 * t367;
-    let t369 = fma(dq5, t366, fma(0.5 * dq3 * p.a2, t324, t365)) + t368;
-    let t370 = dq2 * p.a2 * t324;
-    let t19_f = fma(0.5, t327, fma(-0.5, t233, fma(0.5, t230, -t227)) - t326);
-    let t371 = fma(0.5, t329, t19_f);
-    let t20_f = fma(
-        dq3 * p.a2,
-        t122 - t209,
-        fma(0.5, t370, fma(dq1, t359, t365 + t368)),
-    );
-    let t372 = fma(dq5, t371, t20_f);
-    let t373 = fma(-0.5, t330, fma(0.5, t328, fma(-0.5, t264, 0.5 * t102)));
-    let t374 = fma(0.5, t332, 0.5 * t271);
-    let t375 = dq6 * t374;
-    let t21_f = fma(
-        dq4 * t7,
-        fma(t4, t199, -t118),
-        fma(dq3, t364, fma(dq2, t364, dq1 * t360)),
-    );
-    let t376 = fma(dq5, t373, t21_f) + t375;
-    let t377 = fma(0.5, t333, fma(0.5, t331, fma(-0.5, t266, 0.5 * t267)));
-    let t378 = dq6 * t377;
-    let t22_f = fma(dq4, t373, fma(dq3, t371, fma(dq2, t366, dq1 * t361)));
-    let t379 = fma(
-        dq5,
-        fma(-p.m6 * p.r6z * t4 * t7, t41, fma(p.m6 * p.r6z * t6, t202, -t259)),
-        t22_f,
-    ) + t378;
-    let t380 = dq2 * t367;
-    let t381 = dq3 * t367;
-    let t382 = dq4 * t374;
-    let t383 = dq5 * t377;
-    let t384 = fma(dq1, t362, t380) + t381 + t382 + t383;
-    let t23_f = fma(0.5, t276, fma(-0.5, t253, fma(-0.5, t252, 0.5 * t275)));
-    let t385 = fma(0.5, t281, fma(0.5, t279, t23_f));
-    let t24_f = fma(0.5, t288, fma(0.5, t285, fma(0.5, t284, 0.5 * t283)));
-    let t386 = fma(-0.5, t302, fma(0.5, t301, fma(-0.5, t300, t24_f)));
-    let t387 = fma(-0.5, t311, fma(-0.5, t310, fma(0.5, t291, 0.5 * t289)));
-    let t388 = fma(-0.5, t321, fma(0.5, t296, fma(-0.5, t295, 0.5 * t294)));
-    let t25_f = fma(
-        dq5,
-        t387,
-        fma(
-            dq4,
-            t386,
-            fma(dq2, t385, dq1 * fma(-0.5, t208, fma(-0.5, t207, fma(-0.5, t206, t210)))),
-        ),
-    );
-    let t389 = fma(dq6, t388, t25_f);
-    let t390 = fma(0.5, t217, fma(0.5, t216, t213));
-    let t391 = dq4 * t390;
-    let t26_f = fma(0.5, t327, fma(0.5, t233, fma(0.5, t230, -t227)) - t326);
-    let t392 = fma(-0.5, t329, t26_f);
-    let t393 = fma(dq5, t392, fma(dq1, t385, fma(-0.5, t370, t368)) + t391);
-    let t394 = fma(0.5, t230, -t227) - t326;
-    let t395 = fma(dq5, t394, t368 + t391);
-    let t396 = fma(-0.5, t334, fma(-0.5, t264, fma(0.5, t263, 0.5 * t102)));
-    let t27_f = fma(dq3, t390, fma(dq2, t390, fma(dq1, t386, t375)));
-    let t397 = fma(dq5, t396, fma(dq4 * t7, t256, t27_f));
-    let t28_f = fma(dq3, t394, fma(dq2, t392, fma(dq1, t387, t378)));
-    let t398 = fma(
-        dq5,
-        fma(-p.d4 * p.m6 * p.r6z * t4, t7, -t258 - t259),
-        fma(dq4, t396, t28_f),
-    );
-    let t399 = fma(dq1, t388, t380 + t381 + t382 + t383);
-    let t29_f = fma(-0.5, t298, fma(-0.5, t257, fma(-0.5, t255, 0.5 * t297)));
-    let t400 = fma(0.5, t299, t29_f);
-    let t30_f = fma(-0.5, t285, fma(-0.5, t284, fma(-0.5, t283, 0.5 * t300)));
-    let t401 = fma(0.5, t302, fma(-0.5, t301, fma(-0.5, t288, t30_f)));
-    let t31_f = fma(-0.5, t315, fma(-0.5, t312, fma(0.5, t304, 0.5 * t303)));
-    let t402 = fma(-0.5, t316, t31_f);
-    let t403 = fma(-0.5, t322, 0.5 * t305);
-    let t32_f = fma(
-        dq5,
-        t402,
-        fma(
-            dq3,
-            t401,
-            fma(dq2, t400, dq1 * (fma(-0.5, t221, fma(-0.5, t220, -t218)) - t222)),
-        ),
-    );
-    let t404 = fma(dq6, t403, t32_f);
-    let t405 = fma(-0.5, t217, fma(-0.5, t216, -t213));
-    let t406 = dq3 * t405;
-    let t407 = fma(0.5, t330, fma(-0.5, t264, fma(-0.5, t102, 0.5 * t328)));
-    let t408 = fma(-0.5, t332, 0.5 * t271);
-    let t409 = dq6 * t408;
-    let t410 = fma(
-        dq5,
-        t407,
-        fma(dq2, fma(-0.5, t217, fma(-0.5, t216, -t213)) - t218, dq1 * t400) + t406,
-    ) + t409;
-    let t411 = fma(0.5, t334, fma(-0.5, t264, fma(-0.5, t102, 0.5 * t263)));
-    let t412 = fma(dq5, t411, fma(dq2, t405, fma(dq1, t401, t406 + t409)));
-    let t413 = fma(0.5 * dq6 * t7 * t7, t241, dq5 * t6 * t7 * t53);
-    let t414 = dq4 * t6 * t7 * t53;
-    let t415 = fma(-0.5, t337, fma(-0.5, t335, 0.5 * t336));
-    let t33_f = fma(
-        dq5 * t6 * t8 * t9,
-        t63,
-        fma(dq3, t411, fma(dq2, t407, dq1 * t402)) + t414,
-    );
-    let t416 = fma(dq6, t415, t33_f);
-    let t417 = dq4 * t7 * t7 * t241;
-    let t34_f = fma(0.5, t417, fma(dq3, t408, fma(dq2, t408, dq1 * t403)));
-    let t418 = fma(dq5, t415, t34_f);
-    let t35_f = fma(0.5, t308, fma(-0.5, t265, fma(-0.5, t262, 0.5 * t307)));
-    let t419 = fma(0.5, t309, t35_f);
-    let t420 = fma(0.5, t311, fma(-0.5, t291, fma(-0.5, t289, 0.5 * t310)));
-    let t36_f = fma(0.5, t315, fma(-0.5, t304, fma(-0.5, t303, 0.5 * t312)));
-    let t421 = fma(0.5, t316, t36_f);
-    let t422 = fma(-0.5, t323, fma(0.5, t319, fma(-0.5, t318, 0.5 * t317)));
-    let t37_f = fma(-0.5, t237, fma(-0.5, t236, fma(-0.5, t223, t233)));
-    let t38_f = fma(
-        dq4,
-        t421,
-        fma(dq3, t420, fma(dq2, t419, dq1 * fma(-0.5, t238, t37_f))),
-    );
-    let t423 = fma(dq6, t422, t38_f);
-    let t39_f = fma(-0.5, t327, fma(-0.5, t233, fma(-0.5, t230, t227)) + t326);
-    let t424 = fma(0.5, t329, t39_f);
-    let t425 = fma(-0.5, t330, fma(-0.5, t328, fma(0.5, t264, 0.5 * t102)));
-    let t426 = fma(-0.5, t333, fma(0.5, t331, fma(-0.5, t266, 0.5 * t267)));
-    let t427 = dq6 * t426;
-    let t428 = fma(
-        dq4,
-        t425,
-        fma(
-            dq3,
-            t424,
-            fma(dq2, fma(-0.5, t325, fma(-0.5, t230, t227)) + t326, dq1 * t419),
-        ),
-    ) + t427;
-    let t429 = fma(-0.5, t334, fma(0.5, t264, fma(-0.5, t263, 0.5 * t102)));
-    let t40_f = fma(
-        dq3,
-        fma(-0.5, t230, t227) + t326,
-        fma(dq2, t424, fma(dq1, t420, t427)),
-    );
-    let t430 = fma(dq4, t429, t40_f);
-    let t431 = fma(0.5, t337, fma(-0.5, t335, 0.5 * t336));
-    let t41_f = fma(dq3, t429, fma(dq2, t425, fma(dq1, t421, -t414)));
-    let t432 = fma(dq6, t431, t41_f);
-    let t433 = t240 - t239;
-    let t42_f = fma(dq4, t431, fma(dq3, t426, fma(dq2, t426, dq1 * t422)));
-    let t434 = fma(dq5, t433, t42_f);
-    let t435 = fma(-0.5, t272, fma(-0.5, t269, 0.5 * t320));
-    let t436 = fma(0.5, t321, fma(-0.5, t296, fma(-0.5, t294, 0.5 * t295)));
-    let t437 = fma(-0.5, t305, 0.5 * t322);
-    let t438 = fma(0.5, t323, fma(-0.5, t319, fma(-0.5, t317, 0.5 * t318)));
-    let t43_f = fma(
-        dq4,
-        t437,
-        fma(
-            dq3,
-            t436,
-            fma(dq2, t435, dq1 * fma(-0.5, t251, fma(-0.5, t250, -0.5 * t242))),
-        ),
-    );
-    let t439 = fma(dq5, t438, t43_f);
-    let t440 = fma(-0.5, t248, t239 - t240);
-    let t441 = dq2 * t440;
-    let t442 = dq3 * t440;
-    let t443 = fma(-0.5, t271, 0.5 * t332);
-    let t444 = dq4 * t443;
-    let t445 = fma(0.5, t333, fma(-0.5, t331, fma(-0.5, t267, 0.5 * t266)));
-    let t446 = dq5 * t445;
-    let t447 = fma(dq1, t435, t441) + t442 + t444 + t446;
-    let t448 = fma(dq1, t436, t441 + t442 + t444 + t446);
-    let t449 = fma(-0.5, t337, fma(-0.5, t336, 0.5 * t335));
-    let t44_f = fma(dq3, t443, fma(dq2, t443, fma(-0.5, t417, dq1 * t437)));
-    let t450 = fma(dq5, t449, t44_f);
-    let t45_f = fma(dq4, t449, fma(dq3, t445, fma(dq2, t445, dq1 * t438)));
-    let t451 = fma(dq5, t239 - t240, t45_f);
-    let t46_f = fma(
-        p.a2,
-        fma(2.0, t130, 2.0 * t113) + t131,
-        fma(t3, t128, fma(t1, t125, p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz)),
-    );
-    let t47_f = fma(
-        p.a3 * p.a3,
-        t76,
-        fma(
-            p.m3,
-            fma(
-                p.r3y,
-                p.r3y,
-                fma(p.d3, fma(-2.0, p.r3y, p.d3), fma(p.a3, fma(2.0, p.r3x, p.a3), t81)),
-            ),
-            fma(t7, t133, t46_f),
-        ),
-    );
-    let t452 = fma(p.m2, fma(p.r2z, p.r2z, t114), fma(p.d3 * p.d3, t76, t47_f));
-    let t453 = 1.0 / t452;
-    let t454 = fma(t0, t151, t1 * t144) * t453;
-    let t455 = fma(
-        p.m3 * p.r3y,
-        fma(t1, t172, t0 * t171),
-        fma(t8 * t9, t168, fma(p.d3, fma(t1, t163, t0 * t162), t5 * t160)),
-    ) * t453;
-    let t456 = fma(t1 * t3, t181, fma(t0 * t2, t180, t7 * t179)) * t453;
-    let t457 = fma(p.d3 * p.m6 * p.r6z, t195, fma(t8 * t9, t193, t5 * t188)) * t453;
-    let t458 = p.i6zz * t34 * t453;
-    let t459 = fma(
-        -t452 * t454,
-        t454,
-        fma(
-            p.m2,
-            t35 + t114,
-            fma(
-                p.a2,
-                fma(2.0, t196, fma(2.0, t130, 2.0 * t113) + t131),
-                p.i2zz + p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182,
-            ) + t197,
-        ) + t198,
-    );
-    let t460 = 1.0 / t459;
-    let t461 = t460
-        * fma(
-            -t452 * t454,
-            t455,
-            fma(
-                p.a2,
-                t130 + t196,
-                p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182 + t197
-                    + t198,
-            ),
-        );
-    let t462 = t460 * fma(-t452 * t454, t456, t7 * t200);
-    let t463 = t460
-        * fma(-t452 * t454, t457, fma(p.m6 * p.r6z * t7, t202, fma(t4, t201, t135)));
-    let t464 = t460 * fma(-t452 * t454, t458, t45);
-    let t465 = fma(
-        -t459 * t461,
-        t461,
-        fma(
-            -t452 * t455,
-            t455,
-            p.i3yy + p.i4zz + p.i5yy + t46 + t49 + t80 + t83 + t104 + t182 + t197 + t198,
-        ),
-    );
-    let t466 = 1.0 / t465;
-    let t467 = t466 * fma(-t459 * t461, t462, fma(-t452 * t455, t456, t149));
-    let t468 = t466
-        * fma(-t459 * t461, t463, fma(-t452 * t455, t457, fma(t4, t183, t135 - t48)));
-    let t469 = t466 * fma(-t459 * t461, t464, fma(-t452 * t455, t458, t45));
-    let t470 = fma(
-        -t465 * t467,
-        t467,
-        fma(-t459 * t462, t462, fma(-t452 * t456, t456, p.i4yy + p.i5zz + p.i6zz + t55)),
-    );
-    let t471 = 1.0 / t470;
-    let t472 = t471
-        * fma(
-            -t465 * t467,
-            t468,
-            fma(-t459 * t462, t463, fma(-t452 * t456, t457, t203)),
-        );
-    let t473 = t471
-        * fma(
-            -t465 * t467,
-            t469,
-            fma(-t459 * t462, t464, fma(-t452 * t456, t458, p.i6zz * t6)),
-        );
-    let t48_f = fma(
-        -t465 * t468,
-        t468,
-        fma(-t459 * t463, t463, fma(-t452 * t457, t457, p.i5yy + t46 + t49 + t182)),
-    );
-    let t474 = fma(-t470 * t472, t472, t48_f);
-    let t475 = 1.0 / t474;
-    let t476 = t475
-        * fma(
-            -t470 * t472,
-            t473,
-            fma(-t465 * t468, t469, fma(-t459 * t463, t464, -t452 * t457 * t458)),
-        );
-    let t49_f = fma(
-        -t465 * t469,
-        t469,
-        fma(-t459 * t464, t464, fma(-t452 * t458, t458, p.i6zz)),
-    );
-    let t477 = 1.0 / fma(-t474 * t476, t476, fma(-t470 * t473, t473, t49_f));
-    let t478 = 1.0 / p.r_weight[0];
-    let t479 = 1.0 / p.r_weight[1];
-    let t480 = 1.0 / p.r_weight[2];
-    let t481 = 1.0 / p.r_weight[3];
-    let t482 = 1.0 / p.r_weight[4];
-    let t483 = 1.0 / p.r_weight[5];
-    let t484 = fma(-s1_7, t454, s1_8);
-    let t485 = fma(-t461, t484, fma(-s1_7, t455, s1_9));
-    let t486 = fma(-t467, t485, fma(-t462, t484, fma(-s1_7, t456, s1_10)));
-    let t50_f = fma(-t468, t485, fma(-t463, t484, fma(-s1_7, t457, s1_11)));
-    let t487 = fma(-t472, t486, t50_f);
-    let t51_f = fma(-t469, t485, fma(-t464, t484, fma(-s1_7, t458, s1_12)));
-    let t488 = t477 * fma(-t476, t487, fma(-t473, t486, t51_f));
-    let t489 = fma(-t476, t488, t475 * t487);
-    let t490 = fma(-t473, t488, fma(-t472, t489, t471 * t486));
-    let t491 = fma(-t469, t488, fma(-t468, t489, fma(-t467, t490, t466 * t485)));
-    let t52_f = fma(-t463, t489, fma(-t462, t490, fma(-t461, t491, t460 * t484)));
-    let t492 = fma(-t464, t488, t52_f);
-    let t53_f = fma(-t456, t490, fma(-t455, t491, fma(-t454, t492, s1_7 * t453)));
-    let t493 = fma(-t458, t488, fma(-t457, t489, t53_f));
-    let t494 = fma(-s2_7, t454, s2_8);
-    let t495 = fma(-t461, t494, fma(-s2_7, t455, s2_9));
-    let t496 = fma(-t467, t495, fma(-t462, t494, fma(-s2_7, t456, s2_10)));
-    let t54_f = fma(-t468, t495, fma(-t463, t494, fma(-s2_7, t457, s2_11)));
-    let t497 = fma(-t472, t496, t54_f);
-    let t55_f = fma(-t469, t495, fma(-t464, t494, fma(-s2_7, t458, s2_12)));
-    let t498 = t477 * fma(-t476, t497, fma(-t473, t496, t55_f));
-    let t499 = fma(-t476, t498, t475 * t497);
-    let t500 = fma(-t473, t498, fma(-t472, t499, t471 * t496));
-    let t501 = fma(-t469, t498, fma(-t468, t499, fma(-t467, t500, t466 * t495)));
-    let t56_f = fma(-t463, t499, fma(-t462, t500, fma(-t461, t501, t460 * t494)));
-    let t502 = fma(-t464, t498, t56_f);
-    let t57_f = fma(-t456, t500, fma(-t455, t501, fma(-t454, t502, s2_7 * t453)));
-    let t503 = fma(-t458, t498, fma(-t457, t499, t57_f));
-    let t504 = fma(-s3_7, t454, s3_8);
-    let t505 = fma(-t461, t504, fma(-s3_7, t455, s3_9));
-    let t506 = fma(-t467, t505, fma(-t462, t504, fma(-s3_7, t456, s3_10)));
-    let t58_f = fma(-t468, t505, fma(-t463, t504, fma(-s3_7, t457, s3_11)));
-    let t507 = fma(-t472, t506, t58_f);
-    let t59_f = fma(-t469, t505, fma(-t464, t504, fma(-s3_7, t458, s3_12)));
-    let t508 = t477 * fma(-t476, t507, fma(-t473, t506, t59_f));
-    let t509 = fma(-t476, t508, t475 * t507);
-    let t510 = fma(-t473, t508, fma(-t472, t509, t471 * t506));
-    let t511 = fma(-t469, t508, fma(-t468, t509, fma(-t467, t510, t466 * t505)));
-    let t60_f = fma(-t463, t509, fma(-t462, t510, fma(-t461, t511, t460 * t504)));
-    let t512 = fma(-t464, t508, t60_f);
-    let t61_f = fma(-t456, t510, fma(-t455, t511, fma(-t454, t512, s3_7 * t453)));
-    let t513 = fma(-t458, t508, fma(-t457, t509, t61_f));
-    let t514 = fma(-s4_7, t454, s4_8);
-    let t515 = fma(-t461, t514, fma(-s4_7, t455, s4_9));
-    let t516 = fma(-t467, t515, fma(-t462, t514, fma(-s4_7, t456, s4_10)));
-    let t62_f = fma(-t468, t515, fma(-t463, t514, fma(-s4_7, t457, s4_11)));
-    let t517 = fma(-t472, t516, t62_f);
-    let t63_f = fma(-t469, t515, fma(-t464, t514, fma(-s4_7, t458, s4_12)));
-    let t518 = t477 * fma(-t476, t517, fma(-t473, t516, t63_f));
-    let t519 = fma(-t476, t518, t475 * t517);
-    let t520 = fma(-t473, t518, fma(-t472, t519, t471 * t516));
-    let t521 = fma(-t469, t518, fma(-t468, t519, fma(-t467, t520, t466 * t515)));
-    let t64_f = fma(-t463, t519, fma(-t462, t520, fma(-t461, t521, t460 * t514)));
-    let t522 = fma(-t464, t518, t64_f);
-    let t65_f = fma(-t456, t520, fma(-t455, t521, fma(-t454, t522, s4_7 * t453)));
-    let t523 = fma(-t458, t518, fma(-t457, t519, t65_f));
-    let t524 = fma(-s5_7, t454, s5_8);
-    let t525 = fma(-t461, t524, fma(-s5_7, t455, s5_9));
-    let t526 = fma(-t467, t525, fma(-t462, t524, fma(-s5_7, t456, s5_10)));
-    let t66_f = fma(-t468, t525, fma(-t463, t524, fma(-s5_7, t457, s5_11)));
-    let t527 = fma(-t472, t526, t66_f);
-    let t67_f = fma(-t469, t525, fma(-t464, t524, fma(-s5_7, t458, s5_12)));
-    let t528 = t477 * fma(-t476, t527, fma(-t473, t526, t67_f));
-    let t529 = fma(-t476, t528, t475 * t527);
-    let t530 = fma(-t473, t528, fma(-t472, t529, t471 * t526));
-    let t531 = fma(-t469, t528, fma(-t468, t529, fma(-t467, t530, t466 * t525)));
-    let t68_f = fma(-t463, t529, fma(-t462, t530, fma(-t461, t531, t460 * t524)));
-    let t532 = fma(-t464, t528, t68_f);
-    let t69_f = fma(-t456, t530, fma(-t455, t531, fma(-t454, t532, s5_7 * t453)));
-    let t533 = fma(-t458, t528, fma(-t457, t529, t69_f));
-    let t534 = fma(-s6_7, t454, s6_8);
-    let t535 = fma(-t461, t534, fma(-s6_7, t455, s6_9));
-    let t536 = fma(-t467, t535, fma(-t462, t534, fma(-s6_7, t456, s6_10)));
-    let t70_f = fma(-t468, t535, fma(-t463, t534, fma(-s6_7, t457, s6_11)));
-    let t537 = fma(-t472, t536, t70_f);
-    let t71_f = fma(-t469, t535, fma(-t464, t534, fma(-s6_7, t458, s6_12)));
-    let t538 = t477 * fma(-t476, t537, fma(-t473, t536, t71_f));
-    let t539 = fma(-t476, t538, t475 * t537);
-    let t540 = fma(-t473, t538, fma(-t472, t539, t471 * t536));
-    let t541 = fma(-t469, t538, fma(-t468, t539, fma(-t467, t540, t466 * t535)));
-    let t72_f = fma(-t463, t539, fma(-t462, t540, fma(-t461, t541, t460 * t534)));
-    let t542 = fma(-t464, t538, t72_f);
-    let t73_f = fma(-t456, t540, fma(-t455, t541, fma(-t454, t542, s6_7 * t453)));
-    let t543 = fma(-t458, t538, fma(-t457, t539, t73_f));
-    let t544 = fma(-s7_7, t454, s7_8);
-    let t545 = fma(-t461, t544, fma(-s7_7, t455, s7_9));
-    let t546 = fma(-t467, t545, fma(-t462, t544, fma(-s7_7, t456, s7_10)));
-    let t74_f = fma(-t468, t545, fma(-t463, t544, fma(-s7_7, t457, s7_11)));
-    let t547 = fma(-t472, t546, t74_f);
-    let t75_f = fma(-t469, t545, fma(-t464, t544, fma(-s7_7, t458, s7_12)));
-    let t548 = t477 * fma(-t476, t547, fma(-t473, t546, t75_f));
-    let t549 = fma(-t476, t548, t475 * t547);
-    let t550 = fma(-t473, t548, fma(-t472, t549, t471 * t546));
-    let t551 = fma(-t469, t548, fma(-t468, t549, fma(-t467, t550, t466 * t545)));
-    let t76_f = fma(-t463, t549, fma(-t462, t550, fma(-t461, t551, t460 * t544)));
-    let t552 = fma(-t464, t548, t76_f);
-    let t77_f = fma(-t456, t550, fma(-t455, t551, fma(-t454, t552, s7_7 * t453)));
-    let t553 = fma(-t458, t548, fma(-t457, t549, t77_f));
-    let t554 = fma(-s7_8, t454, s8_8);
-    let t555 = fma(-t461, t554, fma(-s7_8, t455, s8_9));
-    let t556 = fma(-t467, t555, fma(-t462, t554, fma(-s7_8, t456, s8_10)));
-    let t78_f = fma(-t468, t555, fma(-t463, t554, fma(-s7_8, t457, s8_11)));
-    let t557 = fma(-t472, t556, t78_f);
-    let t79_f = fma(-t469, t555, fma(-t464, t554, fma(-s7_8, t458, s8_12)));
-    let t558 = t477 * fma(-t476, t557, fma(-t473, t556, t79_f));
-    let t559 = fma(-t476, t558, t475 * t557);
-    let t560 = fma(-t473, t558, fma(-t472, t559, t471 * t556));
-    let t561 = fma(-t469, t558, fma(-t468, t559, fma(-t467, t560, t466 * t555)));
-    let t80_f = fma(-t463, t559, fma(-t462, t560, fma(-t461, t561, t460 * t554)));
-    let t562 = fma(-t464, t558, t80_f);
-    let t81_f = fma(-t456, t560, fma(-t455, t561, fma(-t454, t562, s7_8 * t453)));
-    let t563 = fma(-t458, t558, fma(-t457, t559, t81_f));
-    let t564 = fma(-s7_9, t454, s8_9);
-    let t565 = fma(-t461, t564, fma(-s7_9, t455, s9_9));
-    let t566 = fma(-t467, t565, fma(-t462, t564, fma(-s7_9, t456, s9_10)));
-    let t82_f = fma(-t468, t565, fma(-t463, t564, fma(-s7_9, t457, s9_11)));
-    let t567 = fma(-t472, t566, t82_f);
-    let t83_f = fma(-t469, t565, fma(-t464, t564, fma(-s7_9, t458, s9_12)));
-    let t568 = t477 * fma(-t476, t567, fma(-t473, t566, t83_f));
-    let t569 = fma(-t476, t568, t475 * t567);
-    let t570 = fma(-t473, t568, fma(-t472, t569, t471 * t566));
-    let t571 = fma(-t469, t568, fma(-t468, t569, fma(-t467, t570, t466 * t565)));
-    let t84_f = fma(-t463, t569, fma(-t462, t570, fma(-t461, t571, t460 * t564)));
-    let t572 = fma(-t464, t568, t84_f);
-    let t85_f = fma(-t456, t570, fma(-t455, t571, fma(-t454, t572, s7_9 * t453)));
-    let t573 = fma(-t458, t568, fma(-t457, t569, t85_f));
-    let t574 = fma(-s7_10, t454, s8_10);
-    let t575 = fma(-t461, t574, fma(-s7_10, t455, s9_10));
-    let t576 = fma(-t467, t575, fma(-t462, t574, fma(-s7_10, t456, s10_10)));
-    let t86_f = fma(-t468, t575, fma(-t463, t574, fma(-s7_10, t457, s10_11)));
-    let t577 = fma(-t472, t576, t86_f);
-    let t87_f = fma(-t469, t575, fma(-t464, t574, fma(-s7_10, t458, s10_12)));
-    let t578 = t477 * fma(-t476, t577, fma(-t473, t576, t87_f));
-    let t579 = fma(-t476, t578, t475 * t577);
-    let t580 = fma(-t473, t578, fma(-t472, t579, t471 * t576));
-    let t581 = fma(-t469, t578, fma(-t468, t579, fma(-t467, t580, t466 * t575)));
-    let t88_f = fma(-t463, t579, fma(-t462, t580, fma(-t461, t581, t460 * t574)));
-    let t582 = fma(-t464, t578, t88_f);
-    let t89_f = fma(-t456, t580, fma(-t455, t581, fma(-t454, t582, s7_10 * t453)));
-    let t583 = fma(-t458, t578, fma(-t457, t579, t89_f));
-    let t584 = fma(-s7_11, t454, s8_11);
-    let t585 = fma(-t461, t584, fma(-s7_11, t455, s9_11));
-    let t586 = fma(-t467, t585, fma(-t462, t584, fma(-s7_11, t456, s10_11)));
-    let t90_f = fma(-t468, t585, fma(-t463, t584, fma(-s7_11, t457, s11_11)));
-    let t587 = fma(-t472, t586, t90_f);
-    let t91_f = fma(-t469, t585, fma(-t464, t584, fma(-s7_11, t458, s11_12)));
-    let t588 = t477 * fma(-t476, t587, fma(-t473, t586, t91_f));
-    let t589 = fma(-t476, t588, t475 * t587);
-    let t590 = fma(-t473, t588, fma(-t472, t589, t471 * t586));
-    let t591 = fma(-t469, t588, fma(-t468, t589, fma(-t467, t590, t466 * t585)));
-    let t92_f = fma(-t463, t589, fma(-t462, t590, fma(-t461, t591, t460 * t584)));
-    let t592 = fma(-t464, t588, t92_f);
-    let t93_f = fma(-t456, t590, fma(-t455, t591, fma(-t454, t592, s7_11 * t453)));
-    let t593 = fma(-t458, t588, fma(-t457, t589, t93_f));
-    let t594 = fma(-s7_12, t454, s8_12);
-    let t595 = fma(-t461, t594, fma(-s7_12, t455, s9_12));
-    let t596 = fma(-t467, t595, fma(-t462, t594, fma(-s7_12, t456, s10_12)));
-    let t94_f = fma(-t468, t595, fma(-t463, t594, fma(-s7_12, t457, s11_12)));
-    let t597 = fma(-t472, t596, t94_f);
-    let t95_f = fma(-t469, t595, fma(-t464, t594, fma(-s7_12, t458, s12_12)));
-    let t598 = t477 * fma(-t476, t597, fma(-t473, t596, t95_f));
-    let t599 = fma(-t476, t598, t475 * t597);
-    let t600 = fma(-t473, t598, fma(-t472, t599, t471 * t596));
-    let t601 = fma(-t469, t598, fma(-t468, t599, fma(-t467, t600, t466 * t595)));
-    let t96_f = fma(-t463, t599, fma(-t462, t600, fma(-t461, t601, t460 * t594)));
-    let t602 = fma(-t464, t598, t96_f);
-    let t97_f = fma(-t456, t600, fma(-t455, t601, fma(-t454, t602, s7_12 * t453)));
-    let t603 = fma(-t458, t598, fma(-t457, t599, t97_f));
-    let t98_f = fma(
-        t480 * t491,
-        t491,
-        fma(t479 * t492, t492, fma(t478 * t493, t493, -p.q_weight[0])),
-    );
-    let t99_f = fma(
-        t481 * t490,
-        t500,
-        fma(t480 * t491, t501, fma(t479 * t492, t502, t478 * t493 * t503)),
-    );
-    let t100_f = fma(
-        t481 * t490,
-        t510,
-        fma(t480 * t491, t511, fma(t479 * t492, t512, t478 * t493 * t513)),
-    );
+    let t89_f = fma(t129, t274, fma(t31, t273, fma(t28, t272, t25 * t271)));
+    let t457 = fma(t131, t276, fma(t130, t275, t89_f));
+    let t458 = dq1 * t226;
+    let t459 = t279 + t458;
+    let t90_f = fma(t71, t231, fma(t70, t230, fma(t69, t229, t279 + t458)));
+    let t460 = fma(t65, t281, fma(t15, t280, t90_f));
+    let t91_f = fma(t99, t229, fma(t98, t228, fma(t97, t227, t96 * t226)));
+    let t92_f = fma(t19, t277, fma(t101, t231, fma(t100, t230, t91_f)));
+    let t93_f = fma(t89, t281, fma(t88, t280, fma(t22, t278, t92_f)));
+    let t461 = fma(t90, t282, t93_f);
+    let t94_f = fma(t141, t229, fma(t140, t228, fma(t139, t227, t138 * t226)));
+    let t95_f = fma(t25, t277, fma(t143, t231, fma(t142, t230, t94_f)));
+    let t96_f = fma(t129, t280, fma(t31, t279, fma(t28, t278, t95_f)));
+    let t462 = fma(t131, t282, fma(t130, t281, t96_f));
+    let t463 = 1.0 / t439;
+    let t464 = (-p.r2z * t56 + t413) * t463;
+    let t465 = fma(t15, t410, t413) * t463;
+    let t466 = t379 * t463;
+    let t467 = t308 * t463;
+    let t468 = t227 * t463;
+    let t469 = fma(-t439 * t464, t464, fma(-p.r2z, p.m2 * p.r2z, p.i2zz + t57) + t414);
+    let t470 = 1.0 / t469;
+    let t471 = t470 * fma(-t439 * t464, t465, t422);
+    let t472 = t470 * fma(-t439 * t464, t466, t380);
+    let t473 = t470 * fma(-t439 * t464, t467, t309);
+    let t474 = t470 * fma(-t439 * t464, t468, t228);
+    let t97_f = fma(-t439 * t465, t465, fma(t65, t424, fma(t15, t423, t422)));
+    let t475 = fma(-t469 * t471, t471, t97_f);
+    let t476 = 1.0 / t475;
+    let t98_f = fma(-t439 * t465, t466, fma(t65, t382, fma(t15, t381, t380)));
+    let t477 = t476 * fma(-t469 * t471, t472, t98_f);
+    let t99_f = fma(-t439 * t465, t467, fma(t65, t311, fma(t15, t310, t309)));
+    let t478 = t476 * fma(-t469 * t471, t473, t99_f);
+    let t479 = t476 * fma(-t469 * t471, t474, fma(-t439 * t465, t468, p.i6zz * t5 * t7));
+    let t100_f = fma(t89, t382, fma(t88, t381, fma(t22, t379, t19 * t378)));
     let t101_f = fma(
-        t481 * t490,
-        t520,
-        fma(t480 * t491, t521, fma(t479 * t492, t522, t478 * t493 * t523)),
+        -t469 * t472,
+        t472,
+        fma(-t439 * t466, t466, fma(t90, t383, t100_f)),
     );
+    let t480 = fma(-t475 * t477, t477, t101_f);
+    let t481 = 1.0 / t480;
+    let t482 = t481
+        * fma(
+            -t475 * t477,
+            t478,
+            fma(
+                -t469 * t472,
+                t473,
+                fma(-t439 * t466, t467, t7 * t8 * t9 * (p.i6yy - p.i6xx)),
+            ),
+        );
+    let t483 = t481
+        * fma(
+            -t475 * t477,
+            t479,
+            fma(-t469 * t472, t474, fma(-t439 * t466, t468, p.i6zz * t6)),
+        );
     let t102_f = fma(
-        t481 * t490,
-        t530,
-        fma(t480 * t491, t531, fma(t479 * t492, t532, t478 * t493 * t533)),
+        -t439 * t467,
+        t467,
+        fma(p.i6yy, t47, fma(p.i6xx * t9, t9, p.i5yy) + t10),
     );
+    let t484 = fma(
+        -t480 * t482,
+        t482,
+        fma(-t475 * t478, t478, fma(-t469 * t473, t473, t102_f)),
+    );
+    let t485 = 1.0 / t484;
+    let t486 = t485
+        * fma(
+            -t480 * t482,
+            t483,
+            fma(-t475 * t478, t479, fma(-t469 * t473, t474, -t439 * t467 * t468)),
+        );
     let t103_f = fma(
-        t481 * t490,
-        t540,
-        fma(t480 * t491, t541, fma(t479 * t492, t542, t478 * t493 * t543)),
+        -t475 * t479,
+        t479,
+        fma(-t469 * t474, t474, fma(-t439 * t468, t468, p.i6zz)),
     );
-    let t104_f = fma(t389, t491, fma(t363, t492, fma(t343, t493, -s1_1)));
-    let t105_f = fma(t439, t488, fma(t423, t489, fma(t404, t490, t104_f)));
-    let t106_f = fma(
-        t480 * t491,
-        t551,
-        fma(t479 * t492, t552, fma(t478 * t493, t553, t105_f)),
-    );
-    let t107_f = fma(t393, t491, fma(t369, t492, fma(t348, t493, -s1_2)));
-    let t108_f = fma(t447, t488, fma(t428, t489, fma(t410, t490, t107_f)));
-    let t109_f = fma(
-        t480 * t491,
-        t561,
-        fma(t479 * t492, t562, fma(t478 * t493, t563, t108_f)),
-    );
-    let t110_f = fma(t395, t491, fma(t372, t492, fma(t352, t493, -s1_3)));
-    let t111_f = fma(t448, t488, fma(t430, t489, fma(t412, t490, t110_f)));
-    let t112_f = fma(
-        t480 * t491,
-        t571,
-        fma(t479 * t492, t572, fma(t478 * t493, t573, t111_f)),
-    );
-    let t113_f = fma(t397, t491, fma(t376, t492, fma(t355, t493, -s1_4)));
-    let t114_f = fma(t450, t488, fma(t432, t489, fma(t413, t490, t113_f)));
-    let t115_f = fma(
-        t480 * t491,
-        t581,
-        fma(t479 * t492, t582, fma(t478 * t493, t583, t114_f)),
-    );
-    let t116_f = fma(t398, t491, fma(t379, t492, fma(t357, t493, -s1_5)));
-    let t117_f = fma(t451, t488, fma(dq6 * t433, t489, fma(t416, t490, t116_f)));
-    let t118_f = fma(
-        t480 * t491,
-        t591,
-        fma(t479 * t492, t592, fma(t478 * t493, t593, t117_f)),
-    );
-    let t119_f = fma(t399, t491, fma(t384, t492, fma(t358, t493, -s1_6)));
-    let t120_f = fma(t478 * t493, t603, fma(t434, t489, fma(t418, t490, t119_f)));
-    let t121_f = fma(
-        t481 * t490,
-        t600,
-        fma(t480 * t491, t601, fma(t479 * t492, t602, t120_f)),
-    );
-    let t122_f = fma(
-        t480 * t501,
+    let t487 = 1.0 / fma(-t484 * t486, t486, fma(-t480 * t483, t483, t103_f));
+    let t488 = 1.0 / p.r_weight[0];
+    let t489 = 1.0 / p.r_weight[1];
+    let t490 = 1.0 / p.r_weight[2];
+    let t491 = 1.0 / p.r_weight[3];
+    let t492 = 1.0 / p.r_weight[4];
+    let t493 = 1.0 / p.r_weight[5];
+    let t494 = fma(-s1_7, t464, s1_8);
+    let t495 = fma(-t471, t494, fma(-s1_7, t465, s1_9));
+    let t496 = fma(-t477, t495, fma(-t472, t494, fma(-s1_7, t466, s1_10)));
+    let t104_f = fma(-t478, t495, fma(-t473, t494, fma(-s1_7, t467, s1_11)));
+    let t497 = fma(-t482, t496, t104_f);
+    let t105_f = fma(-t479, t495, fma(-t474, t494, fma(-s1_7, t468, s1_12)));
+    let t498 = t487 * fma(-t486, t497, fma(-t483, t496, t105_f));
+    let t499 = fma(-t486, t498, t485 * t497);
+    let t500 = fma(-t483, t498, fma(-t482, t499, t481 * t496));
+    let t501 = fma(-t479, t498, fma(-t478, t499, fma(-t477, t500, t476 * t495)));
+    let t106_f = fma(-t473, t499, fma(-t472, t500, fma(-t471, t501, t470 * t494)));
+    let t502 = fma(-t474, t498, t106_f);
+    let t107_f = fma(-t466, t500, fma(-t465, t501, fma(-t464, t502, s1_7 * t463)));
+    let t503 = fma(-t468, t498, fma(-t467, t499, t107_f));
+    let t504 = fma(-s2_7, t464, s2_8);
+    let t505 = fma(-t471, t504, fma(-s2_7, t465, s2_9));
+    let t506 = fma(-t477, t505, fma(-t472, t504, fma(-s2_7, t466, s2_10)));
+    let t108_f = fma(-t478, t505, fma(-t473, t504, fma(-s2_7, t467, s2_11)));
+    let t507 = fma(-t482, t506, t108_f);
+    let t109_f = fma(-t479, t505, fma(-t474, t504, fma(-s2_7, t468, s2_12)));
+    let t508 = t487 * fma(-t486, t507, fma(-t483, t506, t109_f));
+    let t509 = fma(-t486, t508, t485 * t507);
+    let t510 = fma(-t483, t508, fma(-t482, t509, t481 * t506));
+    let t511 = fma(-t479, t508, fma(-t478, t509, fma(-t477, t510, t476 * t505)));
+    let t110_f = fma(-t473, t509, fma(-t472, t510, fma(-t471, t511, t470 * t504)));
+    let t512 = fma(-t474, t508, t110_f);
+    let t111_f = fma(-t466, t510, fma(-t465, t511, fma(-t464, t512, s2_7 * t463)));
+    let t513 = fma(-t468, t508, fma(-t467, t509, t111_f));
+    let t514 = fma(-s3_7, t464, s3_8);
+    let t515 = fma(-t471, t514, fma(-s3_7, t465, s3_9));
+    let t516 = fma(-t477, t515, fma(-t472, t514, fma(-s3_7, t466, s3_10)));
+    let t112_f = fma(-t478, t515, fma(-t473, t514, fma(-s3_7, t467, s3_11)));
+    let t517 = fma(-t482, t516, t112_f);
+    let t113_f = fma(-t479, t515, fma(-t474, t514, fma(-s3_7, t468, s3_12)));
+    let t518 = t487 * fma(-t486, t517, fma(-t483, t516, t113_f));
+    let t519 = fma(-t486, t518, t485 * t517);
+    let t520 = fma(-t483, t518, fma(-t482, t519, t481 * t516));
+    let t521 = fma(-t479, t518, fma(-t478, t519, fma(-t477, t520, t476 * t515)));
+    let t114_f = fma(-t473, t519, fma(-t472, t520, fma(-t471, t521, t470 * t514)));
+    let t522 = fma(-t474, t518, t114_f);
+    let t115_f = fma(-t466, t520, fma(-t465, t521, fma(-t464, t522, s3_7 * t463)));
+    let t523 = fma(-t468, t518, fma(-t467, t519, t115_f));
+    let t524 = fma(-s4_7, t464, s4_8);
+    let t525 = fma(-t471, t524, fma(-s4_7, t465, s4_9));
+    let t526 = fma(-t477, t525, fma(-t472, t524, fma(-s4_7, t466, s4_10)));
+    let t116_f = fma(-t478, t525, fma(-t473, t524, fma(-s4_7, t467, s4_11)));
+    let t527 = fma(-t482, t526, t116_f);
+    let t117_f = fma(-t479, t525, fma(-t474, t524, fma(-s4_7, t468, s4_12)));
+    let t528 = t487 * fma(-t486, t527, fma(-t483, t526, t117_f));
+    let t529 = fma(-t486, t528, t485 * t527);
+    let t530 = fma(-t483, t528, fma(-t482, t529, t481 * t526));
+    let t531 = fma(-t479, t528, fma(-t478, t529, fma(-t477, t530, t476 * t525)));
+    let t118_f = fma(-t473, t529, fma(-t472, t530, fma(-t471, t531, t470 * t524)));
+    let t532 = fma(-t474, t528, t118_f);
+    let t119_f = fma(-t466, t530, fma(-t465, t531, fma(-t464, t532, s4_7 * t463)));
+    let t533 = fma(-t468, t528, fma(-t467, t529, t119_f));
+    let t534 = fma(-s5_7, t464, s5_8);
+    let t535 = fma(-t471, t534, fma(-s5_7, t465, s5_9));
+    let t536 = fma(-t477, t535, fma(-t472, t534, fma(-s5_7, t466, s5_10)));
+    let t120_f = fma(-t478, t535, fma(-t473, t534, fma(-s5_7, t467, s5_11)));
+    let t537 = fma(-t482, t536, t120_f);
+    let t121_f = fma(-t479, t535, fma(-t474, t534, fma(-s5_7, t468, s5_12)));
+    let t538 = t487 * fma(-t486, t537, fma(-t483, t536, t121_f));
+    let t539 = fma(-t486, t538, t485 * t537);
+    let t540 = fma(-t483, t538, fma(-t482, t539, t481 * t536));
+    let t541 = fma(-t479, t538, fma(-t478, t539, fma(-t477, t540, t476 * t535)));
+    let t122_f = fma(-t473, t539, fma(-t472, t540, fma(-t471, t541, t470 * t534)));
+    let t542 = fma(-t474, t538, t122_f);
+    let t123_f = fma(-t466, t540, fma(-t465, t541, fma(-t464, t542, s5_7 * t463)));
+    let t543 = fma(-t468, t538, fma(-t467, t539, t123_f));
+    let t544 = fma(-s6_7, t464, s6_8);
+    let t545 = fma(-t471, t544, fma(-s6_7, t465, s6_9));
+    let t546 = fma(-t477, t545, fma(-t472, t544, fma(-s6_7, t466, s6_10)));
+    let t124_f = fma(-t478, t545, fma(-t473, t544, fma(-s6_7, t467, s6_11)));
+    let t547 = fma(-t482, t546, t124_f);
+    let t125_f = fma(-t479, t545, fma(-t474, t544, fma(-s6_7, t468, s6_12)));
+    let t548 = t487 * fma(-t486, t547, fma(-t483, t546, t125_f));
+    let t549 = fma(-t486, t548, t485 * t547);
+    let t550 = fma(-t483, t548, fma(-t482, t549, t481 * t546));
+    let t551 = fma(-t479, t548, fma(-t478, t549, fma(-t477, t550, t476 * t545)));
+    let t126_f = fma(-t473, t549, fma(-t472, t550, fma(-t471, t551, t470 * t544)));
+    let t552 = fma(-t474, t548, t126_f);
+    let t127_f = fma(-t466, t550, fma(-t465, t551, fma(-t464, t552, s6_7 * t463)));
+    let t553 = fma(-t468, t548, fma(-t467, t549, t127_f));
+    let t554 = fma(-s7_7, t464, s7_8);
+    let t555 = fma(-t471, t554, fma(-s7_7, t465, s7_9));
+    let t556 = fma(-t477, t555, fma(-t472, t554, fma(-s7_7, t466, s7_10)));
+    let t128_f = fma(-t478, t555, fma(-t473, t554, fma(-s7_7, t467, s7_11)));
+    let t557 = fma(-t482, t556, t128_f);
+    let t129_f = fma(-t479, t555, fma(-t474, t554, fma(-s7_7, t468, s7_12)));
+    let t558 = t487 * fma(-t486, t557, fma(-t483, t556, t129_f));
+    let t559 = fma(-t486, t558, t485 * t557);
+    let t560 = fma(-t483, t558, fma(-t482, t559, t481 * t556));
+    let t561 = fma(-t479, t558, fma(-t478, t559, fma(-t477, t560, t476 * t555)));
+    let t130_f = fma(-t473, t559, fma(-t472, t560, fma(-t471, t561, t470 * t554)));
+    let t562 = fma(-t474, t558, t130_f);
+    let t131_f = fma(-t466, t560, fma(-t465, t561, fma(-t464, t562, s7_7 * t463)));
+    let t563 = fma(-t468, t558, fma(-t467, t559, t131_f));
+    let t564 = fma(-s7_8, t464, s8_8);
+    let t565 = fma(-t471, t564, fma(-s7_8, t465, s8_9));
+    let t566 = fma(-t477, t565, fma(-t472, t564, fma(-s7_8, t466, s8_10)));
+    let t132_f = fma(-t478, t565, fma(-t473, t564, fma(-s7_8, t467, s8_11)));
+    let t567 = fma(-t482, t566, t132_f);
+    let t133_f = fma(-t479, t565, fma(-t474, t564, fma(-s7_8, t468, s8_12)));
+    let t568 = t487 * fma(-t486, t567, fma(-t483, t566, t133_f));
+    let t569 = fma(-t486, t568, t485 * t567);
+    let t570 = fma(-t483, t568, fma(-t482, t569, t481 * t566));
+    let t571 = fma(-t479, t568, fma(-t478, t569, fma(-t477, t570, t476 * t565)));
+    let t134_f = fma(-t473, t569, fma(-t472, t570, fma(-t471, t571, t470 * t564)));
+    let t572 = fma(-t474, t568, t134_f);
+    let t135_f = fma(-t466, t570, fma(-t465, t571, fma(-t464, t572, s7_8 * t463)));
+    let t573 = fma(-t468, t568, fma(-t467, t569, t135_f));
+    let t574 = fma(-s7_9, t464, s8_9);
+    let t575 = fma(-t471, t574, fma(-s7_9, t465, s9_9));
+    let t576 = fma(-t477, t575, fma(-t472, t574, fma(-s7_9, t466, s9_10)));
+    let t136_f = fma(-t478, t575, fma(-t473, t574, fma(-s7_9, t467, s9_11)));
+    let t577 = fma(-t482, t576, t136_f);
+    let t137_f = fma(-t479, t575, fma(-t474, t574, fma(-s7_9, t468, s9_12)));
+    let t578 = t487 * fma(-t486, t577, fma(-t483, t576, t137_f));
+    let t579 = fma(-t486, t578, t485 * t577);
+    let t580 = fma(-t483, t578, fma(-t482, t579, t481 * t576));
+    let t581 = fma(-t479, t578, fma(-t478, t579, fma(-t477, t580, t476 * t575)));
+    let t138_f = fma(-t473, t579, fma(-t472, t580, fma(-t471, t581, t470 * t574)));
+    let t582 = fma(-t474, t578, t138_f);
+    let t139_f = fma(-t466, t580, fma(-t465, t581, fma(-t464, t582, s7_9 * t463)));
+    let t583 = fma(-t468, t578, fma(-t467, t579, t139_f));
+    let t584 = fma(-s7_10, t464, s8_10);
+    let t585 = fma(-t471, t584, fma(-s7_10, t465, s9_10));
+    let t586 = fma(-t477, t585, fma(-t472, t584, fma(-s7_10, t466, s10_10)));
+    let t140_f = fma(-t478, t585, fma(-t473, t584, fma(-s7_10, t467, s10_11)));
+    let t587 = fma(-t482, t586, t140_f);
+    let t141_f = fma(-t479, t585, fma(-t474, t584, fma(-s7_10, t468, s10_12)));
+    let t588 = t487 * fma(-t486, t587, fma(-t483, t586, t141_f));
+    let t589 = fma(-t486, t588, t485 * t587);
+    let t590 = fma(-t483, t588, fma(-t482, t589, t481 * t586));
+    let t591 = fma(-t479, t588, fma(-t478, t589, fma(-t477, t590, t476 * t585)));
+    let t142_f = fma(-t473, t589, fma(-t472, t590, fma(-t471, t591, t470 * t584)));
+    let t592 = fma(-t474, t588, t142_f);
+    let t143_f = fma(-t466, t590, fma(-t465, t591, fma(-t464, t592, s7_10 * t463)));
+    let t593 = fma(-t468, t588, fma(-t467, t589, t143_f));
+    let t594 = fma(-s7_11, t464, s8_11);
+    let t595 = fma(-t471, t594, fma(-s7_11, t465, s9_11));
+    let t596 = fma(-t477, t595, fma(-t472, t594, fma(-s7_11, t466, s10_11)));
+    let t144_f = fma(-t478, t595, fma(-t473, t594, fma(-s7_11, t467, s11_11)));
+    let t597 = fma(-t482, t596, t144_f);
+    let t145_f = fma(-t479, t595, fma(-t474, t594, fma(-s7_11, t468, s11_12)));
+    let t598 = t487 * fma(-t486, t597, fma(-t483, t596, t145_f));
+    let t599 = fma(-t486, t598, t485 * t597);
+    let t600 = fma(-t483, t598, fma(-t482, t599, t481 * t596));
+    let t601 = fma(-t479, t598, fma(-t478, t599, fma(-t477, t600, t476 * t595)));
+    let t146_f = fma(-t473, t599, fma(-t472, t600, fma(-t471, t601, t470 * t594)));
+    let t602 = fma(-t474, t598, t146_f);
+    let t147_f = fma(-t466, t600, fma(-t465, t601, fma(-t464, t602, s7_11 * t463)));
+    let t603 = fma(-t468, t598, fma(-t467, t599, t147_f));
+    let t604 = fma(-s7_12, t464, s8_12);
+    let t605 = fma(-t471, t604, fma(-s7_12, t465, s9_12));
+    let t606 = fma(-t477, t605, fma(-t472, t604, fma(-s7_12, t466, s10_12)));
+    let t148_f = fma(-t478, t605, fma(-t473, t604, fma(-s7_12, t467, s11_12)));
+    let t607 = fma(-t482, t606, t148_f);
+    let t149_f = fma(-t479, t605, fma(-t474, t604, fma(-s7_12, t468, s12_12)));
+    let t608 = t487 * fma(-t486, t607, fma(-t483, t606, t149_f));
+    let t609 = fma(-t486, t608, t485 * t607);
+    let t610 = fma(-t483, t608, fma(-t482, t609, t481 * t606));
+    let t611 = fma(-t479, t608, fma(-t478, t609, fma(-t477, t610, t476 * t605)));
+    let t150_f = fma(-t473, t609, fma(-t472, t610, fma(-t471, t611, t470 * t604)));
+    let t612 = fma(-t474, t608, t150_f);
+    let t151_f = fma(-t466, t610, fma(-t465, t611, fma(-t464, t612, s7_12 * t463)));
+    let t613 = fma(-t468, t608, fma(-t467, t609, t151_f));
+    let t152_f = fma(
+        t490 * t501,
         t501,
-        fma(t479 * t502, t502, fma(t478 * t503, t503, -p.q_weight[1])),
+        fma(t489 * t502, t502, fma(t488 * t503, t503, -p.q_weight[0])),
     );
-    let t123_f = fma(
-        t481 * t500,
+    let t153_f = fma(
+        t491 * t500,
         t510,
-        fma(t480 * t501, t511, fma(t479 * t502, t512, t478 * t503 * t513)),
+        fma(t490 * t501, t511, fma(t489 * t502, t512, t488 * t503 * t513)),
     );
-    let t124_f = fma(
-        t481 * t500,
-        t520,
-        fma(t480 * t501, t521, fma(t479 * t502, t522, t478 * t503 * t523)),
-    );
-    let t125_f = fma(
-        t481 * t500,
-        t530,
-        fma(t480 * t501, t531, fma(t479 * t502, t532, t478 * t503 * t533)),
-    );
-    let t126_f = fma(
-        t481 * t500,
-        t540,
-        fma(t480 * t501, t541, fma(t479 * t502, t542, t478 * t503 * t543)),
-    );
-    let t127_f = fma(t389, t501, fma(t363, t502, fma(t343, t503, -s1_2)));
-    let t128_f = fma(t439, t498, fma(t423, t499, fma(t404, t500, t127_f)));
-    let t129_f = fma(
-        t480 * t501,
-        t551,
-        fma(t479 * t502, t552, fma(t478 * t503, t553, t128_f)),
-    );
-    let t130_f = fma(t393, t501, fma(t369, t502, fma(t348, t503, -s2_2)));
-    let t131_f = fma(t447, t498, fma(t428, t499, fma(t410, t500, t130_f)));
-    let t132_f = fma(
-        t480 * t501,
-        t561,
-        fma(t479 * t502, t562, fma(t478 * t503, t563, t131_f)),
-    );
-    let t133_f = fma(t395, t501, fma(t372, t502, fma(t352, t503, -s2_3)));
-    let t134_f = fma(t448, t498, fma(t430, t499, fma(t412, t500, t133_f)));
-    let t135_f = fma(
-        t480 * t501,
-        t571,
-        fma(t479 * t502, t572, fma(t478 * t503, t573, t134_f)),
-    );
-    let t136_f = fma(t397, t501, fma(t376, t502, fma(t355, t503, -s2_4)));
-    let t137_f = fma(t450, t498, fma(t432, t499, fma(t413, t500, t136_f)));
-    let t138_f = fma(
-        t480 * t501,
-        t581,
-        fma(t479 * t502, t582, fma(t478 * t503, t583, t137_f)),
-    );
-    let t139_f = fma(t398, t501, fma(t379, t502, fma(t357, t503, -s2_5)));
-    let t140_f = fma(t451, t498, fma(dq6 * t433, t499, fma(t416, t500, t139_f)));
-    let t141_f = fma(
-        t480 * t501,
-        t591,
-        fma(t479 * t502, t592, fma(t478 * t503, t593, t140_f)),
-    );
-    let t142_f = fma(t399, t501, fma(t384, t502, fma(t358, t503, -s2_6)));
-    let t143_f = fma(t478 * t503, t603, fma(t434, t499, fma(t418, t500, t142_f)));
-    let t144_f = fma(
-        t481 * t500,
-        t600,
-        fma(t480 * t501, t601, fma(t479 * t502, t602, t143_f)),
-    );
-    let t145_f = fma(
-        t480 * t511,
-        t511,
-        fma(t479 * t512, t512, fma(t478 * t513, t513, -p.q_weight[2])),
-    );
-    let t146_f = fma(
-        t481 * t510,
-        t520,
-        fma(t480 * t511, t521, fma(t479 * t512, t522, t478 * t513 * t523)),
-    );
-    let t147_f = fma(
-        t481 * t510,
-        t530,
-        fma(t480 * t511, t531, fma(t479 * t512, t532, t478 * t513 * t533)),
-    );
-    let t148_f = fma(
-        t481 * t510,
-        t540,
-        fma(t480 * t511, t541, fma(t479 * t512, t542, t478 * t513 * t543)),
-    );
-    let t149_f = fma(t389, t511, fma(t363, t512, fma(t343, t513, -s1_3)));
-    let t150_f = fma(t439, t508, fma(t423, t509, fma(t404, t510, t149_f)));
-    let t151_f = fma(
-        t480 * t511,
-        t551,
-        fma(t479 * t512, t552, fma(t478 * t513, t553, t150_f)),
-    );
-    let t152_f = fma(t393, t511, fma(t369, t512, fma(t348, t513, -s2_3)));
-    let t153_f = fma(t447, t508, fma(t428, t509, fma(t410, t510, t152_f)));
     let t154_f = fma(
-        t480 * t511,
-        t561,
-        fma(t479 * t512, t562, fma(t478 * t513, t563, t153_f)),
+        t491 * t500,
+        t520,
+        fma(t490 * t501, t521, fma(t489 * t502, t522, t488 * t503 * t523)),
     );
-    let t155_f = fma(t395, t511, fma(t372, t512, fma(t352, t513, -s3_3)));
-    let t156_f = fma(t448, t508, fma(t430, t509, fma(t412, t510, t155_f)));
-    let t157_f = fma(
-        t480 * t511,
-        t571,
-        fma(t479 * t512, t572, fma(t478 * t513, t573, t156_f)),
-    );
-    let t158_f = fma(t397, t511, fma(t376, t512, fma(t355, t513, -s3_4)));
-    let t159_f = fma(t450, t508, fma(t432, t509, fma(t413, t510, t158_f)));
-    let t160_f = fma(
-        t480 * t511,
-        t581,
-        fma(t479 * t512, t582, fma(t478 * t513, t583, t159_f)),
-    );
-    let t161_f = fma(t398, t511, fma(t379, t512, fma(t357, t513, -s3_5)));
-    let t162_f = fma(t451, t508, fma(dq6 * t433, t509, fma(t416, t510, t161_f)));
-    let t163_f = fma(
-        t480 * t511,
-        t591,
-        fma(t479 * t512, t592, fma(t478 * t513, t593, t162_f)),
-    );
-    let t164_f = fma(t399, t511, fma(t384, t512, fma(t358, t513, -s3_6)));
-    let t165_f = fma(t478 * t513, t603, fma(t434, t509, fma(t418, t510, t164_f)));
-    let t166_f = fma(
-        t481 * t510,
-        t600,
-        fma(t480 * t511, t601, fma(t479 * t512, t602, t165_f)),
-    );
-    let t167_f = fma(
-        t480 * t521,
-        t521,
-        fma(t479 * t522, t522, fma(t478 * t523, t523, -p.q_weight[3])),
-    );
-    let t168_f = fma(
-        t481 * t520,
+    let t155_f = fma(
+        t491 * t500,
         t530,
-        fma(t480 * t521, t531, fma(t479 * t522, t532, t478 * t523 * t533)),
+        fma(t490 * t501, t531, fma(t489 * t502, t532, t488 * t503 * t533)),
     );
+    let t156_f = fma(
+        t491 * t500,
+        t540,
+        fma(t490 * t501, t541, fma(t489 * t502, t542, t488 * t503 * t543)),
+    );
+    let t157_f = fma(
+        t491 * t500,
+        t550,
+        fma(t490 * t501, t551, fma(t489 * t502, t552, t488 * t503 * t553)),
+    );
+    let t158_f = fma(t433, t501, fma(t438, t502, fma(t440, t503, -s1_1)));
+    let t159_f = fma(t278, t498, fma(t356, t499, fma(t405, t500, t158_f)));
+    let t160_f = fma(
+        t490 * t501,
+        t561,
+        fma(t489 * t502, t562, fma(t488 * t503, t563, t159_f)),
+    );
+    let t161_f = fma(t443, t501, fma(t441, t502, fma(t437, t503, -s1_2)));
+    let t162_f = fma(t459, t498, fma(t454, t499, fma(t449, t500, t161_f)));
+    let t163_f = fma(
+        t490 * t501,
+        t571,
+        fma(t489 * t502, t572, fma(t488 * t503, t573, t162_f)),
+    );
+    let t164_f = fma(t444, t501, fma(t432, t502, fma(t431, t503, -s1_3)));
+    let t165_f = fma(t460, t498, fma(t455, t499, fma(t450, t500, t164_f)));
+    let t166_f = fma(
+        t490 * t501,
+        t581,
+        fma(t489 * t502, t582, fma(t488 * t503, t583, t165_f)),
+    );
+    let t167_f = fma(t445, t501, fma(t404, t502, fma(t403, t503, -s1_4)));
+    let t168_f = fma(t461, t498, fma(t456, t499, fma(t50, t500, t167_f)));
     let t169_f = fma(
-        t481 * t520,
-        t540,
-        fma(t480 * t521, t541, fma(t479 * t522, t542, t478 * t523 * t543)),
+        t490 * t501,
+        t591,
+        fma(t489 * t502, t592, fma(t488 * t503, t593, t168_f)),
     );
-    let t170_f = fma(t389, t521, fma(t363, t522, fma(t343, t523, -s1_4)));
-    let t171_f = fma(t439, t518, fma(t423, t519, fma(t404, t520, t170_f)));
+    let t170_f = fma(t446, t501, fma(t353, t502, fma(t352, t503, -s1_5)));
+    let t171_f = fma(t462, t498, fma(dq6 * t51, t499, fma(t451, t500, t170_f)));
     let t172_f = fma(
-        t480 * t521,
-        t551,
-        fma(t479 * t522, t552, fma(t478 * t523, t553, t171_f)),
+        t490 * t501,
+        t601,
+        fma(t489 * t502, t602, fma(t488 * t503, t603, t171_f)),
     );
-    let t173_f = fma(t393, t521, fma(t369, t522, fma(t348, t523, -s2_4)));
-    let t174_f = fma(t447, t518, fma(t428, t519, fma(t410, t520, t173_f)));
+    let t173_f = fma(t447, t501, fma(t273, t502, fma(t272, t503, -s1_6)));
+    let t174_f = fma(t488 * t503, t613, fma(t457, t499, fma(t452, t500, t173_f)));
     let t175_f = fma(
-        t480 * t521,
-        t561,
-        fma(t479 * t522, t562, fma(t478 * t523, t563, t174_f)),
+        t491 * t500,
+        t610,
+        fma(t490 * t501, t611, fma(t489 * t502, t612, t174_f)),
     );
-    let t176_f = fma(t395, t521, fma(t372, t522, fma(t352, t523, -s3_4)));
-    let t177_f = fma(t448, t518, fma(t430, t519, fma(t412, t520, t176_f)));
+    let t176_f = fma(
+        t490 * t511,
+        t511,
+        fma(t489 * t512, t512, fma(t488 * t513, t513, -p.q_weight[1])),
+    );
+    let t177_f = fma(
+        t491 * t510,
+        t520,
+        fma(t490 * t511, t521, fma(t489 * t512, t522, t488 * t513 * t523)),
+    );
     let t178_f = fma(
-        t480 * t521,
-        t571,
-        fma(t479 * t522, t572, fma(t478 * t523, t573, t177_f)),
+        t491 * t510,
+        t530,
+        fma(t490 * t511, t531, fma(t489 * t512, t532, t488 * t513 * t533)),
     );
-    let t179_f = fma(t397, t521, fma(t376, t522, fma(t355, t523, -s4_4)));
-    let t180_f = fma(t450, t518, fma(t432, t519, fma(t413, t520, t179_f)));
-    let t181_f = fma(
-        t480 * t521,
-        t581,
-        fma(t479 * t522, t582, fma(t478 * t523, t583, t180_f)),
-    );
-    let t182_f = fma(t398, t521, fma(t379, t522, fma(t357, t523, -s4_5)));
-    let t183_f = fma(t451, t518, fma(dq6 * t433, t519, fma(t416, t520, t182_f)));
-    let t184_f = fma(
-        t480 * t521,
-        t591,
-        fma(t479 * t522, t592, fma(t478 * t523, t593, t183_f)),
-    );
-    let t185_f = fma(t399, t521, fma(t384, t522, fma(t358, t523, -s4_6)));
-    let t186_f = fma(t478 * t523, t603, fma(t434, t519, fma(t418, t520, t185_f)));
-    let t187_f = fma(
-        t481 * t520,
-        t600,
-        fma(t480 * t521, t601, fma(t479 * t522, t602, t186_f)),
-    );
-    let t188_f = fma(
-        t480 * t531,
-        t531,
-        fma(t479 * t532, t532, fma(t478 * t533, t533, -p.q_weight[4])),
-    );
-    let t189_f = fma(
-        t481 * t530,
+    let t179_f = fma(
+        t491 * t510,
         t540,
-        fma(t480 * t531, t541, fma(t479 * t532, t542, t478 * t533 * t543)),
+        fma(t490 * t511, t541, fma(t489 * t512, t542, t488 * t513 * t543)),
     );
-    let t190_f = fma(t389, t531, fma(t363, t532, fma(t343, t533, -s1_5)));
-    let t191_f = fma(t439, t528, fma(t423, t529, fma(t404, t530, t190_f)));
+    let t180_f = fma(
+        t491 * t510,
+        t550,
+        fma(t490 * t511, t551, fma(t489 * t512, t552, t488 * t513 * t553)),
+    );
+    let t181_f = fma(t433, t511, fma(t438, t512, fma(t440, t513, -s1_2)));
+    let t182_f = fma(t278, t508, fma(t356, t509, fma(t405, t510, t181_f)));
+    let t183_f = fma(
+        t490 * t511,
+        t561,
+        fma(t489 * t512, t562, fma(t488 * t513, t563, t182_f)),
+    );
+    let t184_f = fma(t443, t511, fma(t441, t512, fma(t437, t513, -s2_2)));
+    let t185_f = fma(t459, t508, fma(t454, t509, fma(t449, t510, t184_f)));
+    let t186_f = fma(
+        t490 * t511,
+        t571,
+        fma(t489 * t512, t572, fma(t488 * t513, t573, t185_f)),
+    );
+    let t187_f = fma(t444, t511, fma(t432, t512, fma(t431, t513, -s2_3)));
+    let t188_f = fma(t460, t508, fma(t455, t509, fma(t450, t510, t187_f)));
+    let t189_f = fma(
+        t490 * t511,
+        t581,
+        fma(t489 * t512, t582, fma(t488 * t513, t583, t188_f)),
+    );
+    let t190_f = fma(t445, t511, fma(t404, t512, fma(t403, t513, -s2_4)));
+    let t191_f = fma(t461, t508, fma(t456, t509, fma(t50, t510, t190_f)));
     let t192_f = fma(
-        t480 * t531,
-        t551,
-        fma(t479 * t532, t552, fma(t478 * t533, t553, t191_f)),
+        t490 * t511,
+        t591,
+        fma(t489 * t512, t592, fma(t488 * t513, t593, t191_f)),
     );
-    let t193_f = fma(t393, t531, fma(t369, t532, fma(t348, t533, -s2_5)));
-    let t194_f = fma(t447, t528, fma(t428, t529, fma(t410, t530, t193_f)));
+    let t193_f = fma(t446, t511, fma(t353, t512, fma(t352, t513, -s2_5)));
+    let t194_f = fma(t462, t508, fma(dq6 * t51, t509, fma(t451, t510, t193_f)));
     let t195_f = fma(
-        t480 * t531,
-        t561,
-        fma(t479 * t532, t562, fma(t478 * t533, t563, t194_f)),
+        t490 * t511,
+        t601,
+        fma(t489 * t512, t602, fma(t488 * t513, t603, t194_f)),
     );
-    let t196_f = fma(t395, t531, fma(t372, t532, fma(t352, t533, -s3_5)));
-    let t197_f = fma(t448, t528, fma(t430, t529, fma(t412, t530, t196_f)));
+    let t196_f = fma(t447, t511, fma(t273, t512, fma(t272, t513, -s2_6)));
+    let t197_f = fma(t488 * t513, t613, fma(t457, t509, fma(t452, t510, t196_f)));
     let t198_f = fma(
-        t480 * t531,
-        t571,
-        fma(t479 * t532, t572, fma(t478 * t533, t573, t197_f)),
+        t491 * t510,
+        t610,
+        fma(t490 * t511, t611, fma(t489 * t512, t612, t197_f)),
     );
-    let t199_f = fma(t397, t531, fma(t376, t532, fma(t355, t533, -s4_5)));
-    let t200_f = fma(t450, t528, fma(t432, t529, fma(t413, t530, t199_f)));
+    let t199_f = fma(
+        t490 * t521,
+        t521,
+        fma(t489 * t522, t522, fma(t488 * t523, t523, -p.q_weight[2])),
+    );
+    let t200_f = fma(
+        t491 * t520,
+        t530,
+        fma(t490 * t521, t531, fma(t489 * t522, t532, t488 * t523 * t533)),
+    );
     let t201_f = fma(
-        t480 * t531,
-        t581,
-        fma(t479 * t532, t582, fma(t478 * t533, t583, t200_f)),
+        t491 * t520,
+        t540,
+        fma(t490 * t521, t541, fma(t489 * t522, t542, t488 * t523 * t543)),
     );
-    let t202_f = fma(t398, t531, fma(t379, t532, fma(t357, t533, -s5_5)));
-    let t203_f = fma(t451, t528, fma(dq6 * t433, t529, fma(t416, t530, t202_f)));
-    let t204_f = fma(
-        t480 * t531,
-        t591,
-        fma(t479 * t532, t592, fma(t478 * t533, t593, t203_f)),
+    let t202_f = fma(
+        t491 * t520,
+        t550,
+        fma(t490 * t521, t551, fma(t489 * t522, t552, t488 * t523 * t553)),
     );
-    let t205_f = fma(t399, t531, fma(t384, t532, fma(t358, t533, -s5_6)));
-    let t206_f = fma(t478 * t533, t603, fma(t434, t529, fma(t418, t530, t205_f)));
-    let t207_f = fma(
-        t481 * t530,
-        t600,
-        fma(t480 * t531, t601, fma(t479 * t532, t602, t206_f)),
+    let t203_f = fma(t433, t521, fma(t438, t522, fma(t440, t523, -s1_3)));
+    let t204_f = fma(t278, t518, fma(t356, t519, fma(t405, t520, t203_f)));
+    let t205_f = fma(
+        t490 * t521,
+        t561,
+        fma(t489 * t522, t562, fma(t488 * t523, t563, t204_f)),
     );
+    let t206_f = fma(t443, t521, fma(t441, t522, fma(t437, t523, -s2_3)));
+    let t207_f = fma(t459, t518, fma(t454, t519, fma(t449, t520, t206_f)));
     let t208_f = fma(
-        t480 * t541,
-        t541,
-        fma(t479 * t542, t542, fma(t478 * t543, t543, -p.q_weight[5])),
+        t490 * t521,
+        t571,
+        fma(t489 * t522, t572, fma(t488 * t523, t573, t207_f)),
     );
-    let t209_f = fma(t389, t541, fma(t363, t542, fma(t343, t543, -s1_6)));
-    let t210_f = fma(t439, t538, fma(t423, t539, fma(t404, t540, t209_f)));
+    let t209_f = fma(t444, t521, fma(t432, t522, fma(t431, t523, -s3_3)));
+    let t210_f = fma(t460, t518, fma(t455, t519, fma(t450, t520, t209_f)));
     let t211_f = fma(
-        t480 * t541,
-        t551,
-        fma(t479 * t542, t552, fma(t478 * t543, t553, t210_f)),
+        t490 * t521,
+        t581,
+        fma(t489 * t522, t582, fma(t488 * t523, t583, t210_f)),
     );
-    let t212_f = fma(t393, t541, fma(t369, t542, fma(t348, t543, -s2_6)));
-    let t213_f = fma(t447, t538, fma(t428, t539, fma(t410, t540, t212_f)));
+    let t212_f = fma(t445, t521, fma(t404, t522, fma(t403, t523, -s3_4)));
+    let t213_f = fma(t461, t518, fma(t456, t519, fma(t50, t520, t212_f)));
     let t214_f = fma(
-        t480 * t541,
-        t561,
-        fma(t479 * t542, t562, fma(t478 * t543, t563, t213_f)),
+        t490 * t521,
+        t591,
+        fma(t489 * t522, t592, fma(t488 * t523, t593, t213_f)),
     );
-    let t215_f = fma(t395, t541, fma(t372, t542, fma(t352, t543, -s3_6)));
-    let t216_f = fma(t448, t538, fma(t430, t539, fma(t412, t540, t215_f)));
+    let t215_f = fma(t446, t521, fma(t353, t522, fma(t352, t523, -s3_5)));
+    let t216_f = fma(t462, t518, fma(dq6 * t51, t519, fma(t451, t520, t215_f)));
     let t217_f = fma(
-        t480 * t541,
-        t571,
-        fma(t479 * t542, t572, fma(t478 * t543, t573, t216_f)),
+        t490 * t521,
+        t601,
+        fma(t489 * t522, t602, fma(t488 * t523, t603, t216_f)),
     );
-    let t218_f = fma(t397, t541, fma(t376, t542, fma(t355, t543, -s4_6)));
-    let t219_f = fma(t450, t538, fma(t432, t539, fma(t413, t540, t218_f)));
+    let t218_f = fma(t447, t521, fma(t273, t522, fma(t272, t523, -s3_6)));
+    let t219_f = fma(t488 * t523, t613, fma(t457, t519, fma(t452, t520, t218_f)));
     let t220_f = fma(
-        t480 * t541,
-        t581,
-        fma(t479 * t542, t582, fma(t478 * t543, t583, t219_f)),
+        t491 * t520,
+        t610,
+        fma(t490 * t521, t611, fma(t489 * t522, t612, t219_f)),
     );
-    let t221_f = fma(t398, t541, fma(t379, t542, fma(t357, t543, -s5_6)));
-    let t222_f = fma(t451, t538, fma(dq6 * t433, t539, fma(t416, t540, t221_f)));
+    let t221_f = fma(
+        t490 * t531,
+        t531,
+        fma(t489 * t532, t532, fma(t488 * t533, t533, -p.q_weight[3])),
+    );
+    let t222_f = fma(
+        t491 * t530,
+        t540,
+        fma(t490 * t531, t541, fma(t489 * t532, t542, t488 * t533 * t543)),
+    );
     let t223_f = fma(
-        t480 * t541,
-        t591,
-        fma(t479 * t542, t592, fma(t478 * t543, t593, t222_f)),
+        t491 * t530,
+        t550,
+        fma(t490 * t531, t551, fma(t489 * t532, t552, t488 * t533 * t553)),
     );
-    let t224_f = fma(t399, t541, fma(t384, t542, fma(t358, t543, -s6_6)));
-    let t225_f = fma(t478 * t543, t603, fma(t434, t539, fma(t418, t540, t224_f)));
+    let t224_f = fma(t433, t531, fma(t438, t532, fma(t440, t533, -s1_4)));
+    let t225_f = fma(t278, t528, fma(t356, t529, fma(t405, t530, t224_f)));
     let t226_f = fma(
-        t481 * t540,
-        t600,
-        fma(t480 * t541, t601, fma(t479 * t542, t602, t225_f)),
+        t490 * t531,
+        t561,
+        fma(t489 * t532, t562, fma(t488 * t533, t563, t225_f)),
     );
-    let t227_f = fma(
-        2.0 * t389,
-        t551,
-        fma(2.0 * t363, t552, fma(-2.0, s1_7, 2.0 * t343 * t553) - p.q_weight[6]),
-    );
-    let t228_f = fma(
-        2.0 * t439,
-        t548,
-        fma(2.0 * t423, t549, fma(2.0 * t404, t550, t227_f)),
-    );
+    let t227_f = fma(t443, t531, fma(t441, t532, fma(t437, t533, -s2_4)));
+    let t228_f = fma(t459, t528, fma(t454, t529, fma(t449, t530, t227_f)));
     let t229_f = fma(
-        t480 * t551,
-        t551,
-        fma(t479 * t552, t552, fma(t478 * t553, t553, t228_f)),
-    );
-    let t230_f = fma(t393, t551, fma(t369, t552, fma(t348, t553, -s1_8) - s2_7));
-    let t231_f = fma(t447, t548, fma(t428, t549, fma(t410, t550, t230_f)));
-    let t232_f = fma(t389, t561, fma(t363, t562, fma(t343, t563, t231_f)));
-    let t233_f = fma(t439, t558, fma(t423, t559, fma(t404, t560, t232_f)));
-    let t234_f = fma(
-        t480 * t551,
-        t561,
-        fma(t479 * t552, t562, fma(t478 * t553, t563, t233_f)),
-    );
-    let t235_f = fma(t395, t551, fma(t372, t552, fma(t352, t553, -s1_9) - s3_7));
-    let t236_f = fma(t448, t548, fma(t430, t549, fma(t412, t550, t235_f)));
-    let t237_f = fma(t389, t571, fma(t363, t572, fma(t343, t573, t236_f)));
-    let t238_f = fma(t439, t568, fma(t423, t569, fma(t404, t570, t237_f)));
-    let t239_f = fma(
-        t480 * t551,
+        t490 * t531,
         t571,
-        fma(t479 * t552, t572, fma(t478 * t553, t573, t238_f)),
+        fma(t489 * t532, t572, fma(t488 * t533, t573, t228_f)),
     );
-    let t240_f = fma(t397, t551, fma(t376, t552, fma(t355, t553, -s1_10) - s4_7));
-    let t241_f = fma(t450, t548, fma(t432, t549, fma(t413, t550, t240_f)));
-    let t242_f = fma(t389, t581, fma(t363, t582, fma(t343, t583, t241_f)));
-    let t243_f = fma(t439, t578, fma(t423, t579, fma(t404, t580, t242_f)));
-    let t244_f = fma(
-        t480 * t551,
+    let t230_f = fma(t444, t531, fma(t432, t532, fma(t431, t533, -s3_4)));
+    let t231_f = fma(t460, t528, fma(t455, t529, fma(t450, t530, t230_f)));
+    let t232_f = fma(
+        t490 * t531,
         t581,
-        fma(t479 * t552, t582, fma(t478 * t553, t583, t243_f)),
+        fma(t489 * t532, t582, fma(t488 * t533, t583, t231_f)),
     );
-    let t245_f = fma(t398, t551, fma(t379, t552, fma(t357, t553, -s1_11) - s5_7));
-    let t246_f = fma(t451, t548, fma(dq6 * t433, t549, fma(t416, t550, t245_f)));
-    let t247_f = fma(t389, t591, fma(t363, t592, fma(t343, t593, t246_f)));
-    let t248_f = fma(t439, t588, fma(t423, t589, fma(t404, t590, t247_f)));
+    let t233_f = fma(t445, t531, fma(t404, t532, fma(t403, t533, -s4_4)));
+    let t234_f = fma(t461, t528, fma(t456, t529, fma(t50, t530, t233_f)));
+    let t235_f = fma(
+        t490 * t531,
+        t591,
+        fma(t489 * t532, t592, fma(t488 * t533, t593, t234_f)),
+    );
+    let t236_f = fma(t446, t531, fma(t353, t532, fma(t352, t533, -s4_5)));
+    let t237_f = fma(t462, t528, fma(dq6 * t51, t529, fma(t451, t530, t236_f)));
+    let t238_f = fma(
+        t490 * t531,
+        t601,
+        fma(t489 * t532, t602, fma(t488 * t533, t603, t237_f)),
+    );
+    let t239_f = fma(t447, t531, fma(t273, t532, fma(t272, t533, -s4_6)));
+    let t240_f = fma(t488 * t533, t613, fma(t457, t529, fma(t452, t530, t239_f)));
+    let t241_f = fma(
+        t491 * t530,
+        t610,
+        fma(t490 * t531, t611, fma(t489 * t532, t612, t240_f)),
+    );
+    let t242_f = fma(
+        t490 * t541,
+        t541,
+        fma(t489 * t542, t542, fma(t488 * t543, t543, -p.q_weight[4])),
+    );
+    let t243_f = fma(
+        t491 * t540,
+        t550,
+        fma(t490 * t541, t551, fma(t489 * t542, t552, t488 * t543 * t553)),
+    );
+    let t244_f = fma(t433, t541, fma(t438, t542, fma(t440, t543, -s1_5)));
+    let t245_f = fma(t278, t538, fma(t356, t539, fma(t405, t540, t244_f)));
+    let t246_f = fma(
+        t490 * t541,
+        t561,
+        fma(t489 * t542, t562, fma(t488 * t543, t563, t245_f)),
+    );
+    let t247_f = fma(t443, t541, fma(t441, t542, fma(t437, t543, -s2_5)));
+    let t248_f = fma(t459, t538, fma(t454, t539, fma(t449, t540, t247_f)));
     let t249_f = fma(
-        t480 * t551,
-        t591,
-        fma(t479 * t552, t592, fma(t478 * t553, t593, t248_f)),
+        t490 * t541,
+        t571,
+        fma(t489 * t542, t572, fma(t488 * t543, t573, t248_f)),
     );
-    let t250_f = fma(t399, t551, fma(t384, t552, fma(t358, t553, -s1_12) - s6_7));
-    let t251_f = fma(t343, t603, fma(t434, t549, fma(t418, t550, t250_f)));
-    let t252_f = fma(t404, t600, fma(t389, t601, fma(t363, t602, t251_f)));
-    let t253_f = fma(t478 * t553, t603, fma(t439, t598, fma(t423, t599, t252_f)));
-    let t254_f = fma(
-        t481 * t550,
-        t600,
-        fma(t480 * t551, t601, fma(t479 * t552, t602, t253_f)),
+    let t250_f = fma(t444, t541, fma(t432, t542, fma(t431, t543, -s3_5)));
+    let t251_f = fma(t460, t538, fma(t455, t539, fma(t450, t540, t250_f)));
+    let t252_f = fma(
+        t490 * t541,
+        t581,
+        fma(t489 * t542, t582, fma(t488 * t543, t583, t251_f)),
     );
+    let t253_f = fma(t445, t541, fma(t404, t542, fma(t403, t543, -s4_5)));
+    let t254_f = fma(t461, t538, fma(t456, t539, fma(t50, t540, t253_f)));
     let t255_f = fma(
-        2.0 * t393,
-        t561,
-        fma(2.0 * t369, t562, fma(-2.0, s2_8, 2.0 * t348 * t563) - p.q_weight[7]),
+        t490 * t541,
+        t591,
+        fma(t489 * t542, t592, fma(t488 * t543, t593, t254_f)),
     );
-    let t256_f = fma(
-        2.0 * t447,
-        t558,
-        fma(2.0 * t428, t559, fma(2.0 * t410, t560, t255_f)),
+    let t256_f = fma(t446, t541, fma(t353, t542, fma(t352, t543, -s5_5)));
+    let t257_f = fma(t462, t538, fma(dq6 * t51, t539, fma(t451, t540, t256_f)));
+    let t258_f = fma(
+        t490 * t541,
+        t601,
+        fma(t489 * t542, t602, fma(t488 * t543, t603, t257_f)),
     );
-    let t257_f = fma(
-        t480 * t561,
-        t561,
-        fma(t479 * t562, t562, fma(t478 * t563, t563, t256_f)),
+    let t259_f = fma(t447, t541, fma(t273, t542, fma(t272, t543, -s5_6)));
+    let t260_f = fma(t488 * t543, t613, fma(t457, t539, fma(t452, t540, t259_f)));
+    let t261_f = fma(
+        t491 * t540,
+        t610,
+        fma(t490 * t541, t611, fma(t489 * t542, t612, t260_f)),
     );
-    let t258_f = fma(t395, t561, fma(t372, t562, fma(t352, t563, -s2_9) - s3_8));
-    let t259_f = fma(t448, t558, fma(t430, t559, fma(t412, t560, t258_f)));
-    let t260_f = fma(t393, t571, fma(t369, t572, fma(t348, t573, t259_f)));
-    let t261_f = fma(t447, t568, fma(t428, t569, fma(t410, t570, t260_f)));
     let t262_f = fma(
-        t480 * t561,
+        t490 * t551,
+        t551,
+        fma(t489 * t552, t552, fma(t488 * t553, t553, -p.q_weight[5])),
+    );
+    let t263_f = fma(t433, t551, fma(t438, t552, fma(t440, t553, -s1_6)));
+    let t264_f = fma(t278, t548, fma(t356, t549, fma(t405, t550, t263_f)));
+    let t265_f = fma(
+        t490 * t551,
+        t561,
+        fma(t489 * t552, t562, fma(t488 * t553, t563, t264_f)),
+    );
+    let t266_f = fma(t443, t551, fma(t441, t552, fma(t437, t553, -s2_6)));
+    let t267_f = fma(t459, t548, fma(t454, t549, fma(t449, t550, t266_f)));
+    let t268_f = fma(
+        t490 * t551,
         t571,
-        fma(t479 * t562, t572, fma(t478 * t563, t573, t261_f)),
+        fma(t489 * t552, t572, fma(t488 * t553, t573, t267_f)),
     );
-    let t263_f = fma(t397, t561, fma(t376, t562, fma(t355, t563, -s2_10) - s4_8));
-    let t264_f = fma(t450, t558, fma(t432, t559, fma(t413, t560, t263_f)));
-    let t265_f = fma(t393, t581, fma(t369, t582, fma(t348, t583, t264_f)));
-    let t266_f = fma(t447, t578, fma(t428, t579, fma(t410, t580, t265_f)));
-    let t267_f = fma(
-        t480 * t561,
+    let t269_f = fma(t444, t551, fma(t432, t552, fma(t431, t553, -s3_6)));
+    let t270_f = fma(t460, t548, fma(t455, t549, fma(t450, t550, t269_f)));
+    let t271_f = fma(
+        t490 * t551,
         t581,
-        fma(t479 * t562, t582, fma(t478 * t563, t583, t266_f)),
+        fma(t489 * t552, t582, fma(t488 * t553, t583, t270_f)),
     );
-    let t268_f = fma(t398, t561, fma(t379, t562, fma(t357, t563, -s2_11) - s5_8));
-    let t269_f = fma(t451, t558, fma(dq6 * t433, t559, fma(t416, t560, t268_f)));
-    let t270_f = fma(t393, t591, fma(t369, t592, fma(t348, t593, t269_f)));
-    let t271_f = fma(t447, t588, fma(t428, t589, fma(t410, t590, t270_f)));
-    let t272_f = fma(
-        t480 * t561,
+    let t272_f = fma(t445, t551, fma(t404, t552, fma(t403, t553, -s4_6)));
+    let t273_f = fma(t461, t548, fma(t456, t549, fma(t50, t550, t272_f)));
+    let t274_f = fma(
+        t490 * t551,
         t591,
-        fma(t479 * t562, t592, fma(t478 * t563, t593, t271_f)),
+        fma(t489 * t552, t592, fma(t488 * t553, t593, t273_f)),
     );
-    let t273_f = fma(t399, t561, fma(t384, t562, fma(t358, t563, -s2_12) - s6_8));
-    let t274_f = fma(t348, t603, fma(t434, t559, fma(t418, t560, t273_f)));
-    let t275_f = fma(t410, t600, fma(t393, t601, fma(t369, t602, t274_f)));
-    let t276_f = fma(t478 * t563, t603, fma(t447, t598, fma(t428, t599, t275_f)));
+    let t275_f = fma(t446, t551, fma(t353, t552, fma(t352, t553, -s5_6)));
+    let t276_f = fma(t462, t548, fma(dq6 * t51, t549, fma(t451, t550, t275_f)));
     let t277_f = fma(
-        t481 * t560,
-        t600,
-        fma(t480 * t561, t601, fma(t479 * t562, t602, t276_f)),
+        t490 * t551,
+        t601,
+        fma(t489 * t552, t602, fma(t488 * t553, t603, t276_f)),
     );
-    let t278_f = fma(
-        2.0 * t395,
-        t571,
-        fma(2.0 * t372, t572, fma(-2.0, s3_9, 2.0 * t352 * t573) - p.q_weight[8]),
-    );
-    let t279_f = fma(
-        2.0 * t448,
-        t568,
-        fma(2.0 * t430, t569, fma(2.0 * t412, t570, t278_f)),
-    );
+    let t278_f = fma(t447, t551, fma(t273, t552, fma(t272, t553, -s6_6)));
+    let t279_f = fma(t488 * t553, t613, fma(t457, t549, fma(t452, t550, t278_f)));
     let t280_f = fma(
-        t480 * t571,
+        t491 * t550,
+        t610,
+        fma(t490 * t551, t611, fma(t489 * t552, t612, t279_f)),
+    );
+    let t281_f = fma(
+        2.0 * t433,
+        t561,
+        fma(2.0 * t438, t562, fma(-2.0, s1_7, 2.0 * t440 * t563) - p.q_weight[6]),
+    );
+    let t282_f = fma(
+        2.0 * t278,
+        t558,
+        fma(2.0 * t356, t559, fma(2.0 * t405, t560, t281_f)),
+    );
+    let t283_f = fma(
+        t490 * t561,
+        t561,
+        fma(t489 * t562, t562, fma(t488 * t563, t563, t282_f)),
+    );
+    let t284_f = fma(t443, t561, fma(t441, t562, fma(t437, t563, -s1_8) - s2_7));
+    let t285_f = fma(t459, t558, fma(t454, t559, fma(t449, t560, t284_f)));
+    let t286_f = fma(t433, t571, fma(t438, t572, fma(t440, t573, t285_f)));
+    let t287_f = fma(t278, t568, fma(t356, t569, fma(t405, t570, t286_f)));
+    let t288_f = fma(
+        t490 * t561,
         t571,
-        fma(t479 * t572, t572, fma(t478 * t573, t573, t279_f)),
+        fma(t489 * t562, t572, fma(t488 * t563, t573, t287_f)),
     );
-    let t281_f = fma(t397, t571, fma(t376, t572, fma(t355, t573, -s3_10) - s4_9));
-    let t282_f = fma(t450, t568, fma(t432, t569, fma(t413, t570, t281_f)));
-    let t283_f = fma(t395, t581, fma(t372, t582, fma(t352, t583, t282_f)));
-    let t284_f = fma(t448, t578, fma(t430, t579, fma(t412, t580, t283_f)));
-    let t285_f = fma(
-        t480 * t571,
+    let t289_f = fma(t444, t561, fma(t432, t562, fma(t431, t563, -s1_9) - s3_7));
+    let t290_f = fma(t460, t558, fma(t455, t559, fma(t450, t560, t289_f)));
+    let t291_f = fma(t433, t581, fma(t438, t582, fma(t440, t583, t290_f)));
+    let t292_f = fma(t278, t578, fma(t356, t579, fma(t405, t580, t291_f)));
+    let t293_f = fma(
+        t490 * t561,
         t581,
-        fma(t479 * t572, t582, fma(t478 * t573, t583, t284_f)),
+        fma(t489 * t562, t582, fma(t488 * t563, t583, t292_f)),
     );
-    let t286_f = fma(t398, t571, fma(t379, t572, fma(t357, t573, -s3_11) - s5_9));
-    let t287_f = fma(t451, t568, fma(dq6 * t433, t569, fma(t416, t570, t286_f)));
-    let t288_f = fma(t395, t591, fma(t372, t592, fma(t352, t593, t287_f)));
-    let t289_f = fma(t448, t588, fma(t430, t589, fma(t412, t590, t288_f)));
-    let t290_f = fma(
-        t480 * t571,
-        t591,
-        fma(t479 * t572, t592, fma(t478 * t573, t593, t289_f)),
-    );
-    let t291_f = fma(t399, t571, fma(t384, t572, fma(t358, t573, -s3_12) - s6_9));
-    let t292_f = fma(t352, t603, fma(t434, t569, fma(t418, t570, t291_f)));
-    let t293_f = fma(t412, t600, fma(t395, t601, fma(t372, t602, t292_f)));
-    let t294_f = fma(t478 * t573, t603, fma(t448, t598, fma(t430, t599, t293_f)));
-    let t295_f = fma(
-        t481 * t570,
-        t600,
-        fma(t480 * t571, t601, fma(t479 * t572, t602, t294_f)),
-    );
-    let t296_f = fma(
-        2.0 * t397,
-        t581,
-        fma(2.0 * t376, t582, fma(-2.0, s4_10, 2.0 * t355 * t583) - p.q_weight[9]),
-    );
-    let t297_f = fma(
-        2.0 * t450,
-        t578,
-        fma(2.0 * t432, t579, fma(2.0 * t413, t580, t296_f)),
-    );
+    let t294_f = fma(t445, t561, fma(t404, t562, fma(t403, t563, -s1_10) - s4_7));
+    let t295_f = fma(t461, t558, fma(t456, t559, fma(t50, t560, t294_f)));
+    let t296_f = fma(t433, t591, fma(t438, t592, fma(t440, t593, t295_f)));
+    let t297_f = fma(t278, t588, fma(t356, t589, fma(t405, t590, t296_f)));
     let t298_f = fma(
-        t480 * t581,
-        t581,
-        fma(t479 * t582, t582, fma(t478 * t583, t583, t297_f)),
-    );
-    let t299_f = fma(t398, t581, fma(t379, t582, fma(t357, t583, -s4_11) - s5_10));
-    let t300_f = fma(t451, t578, fma(dq6 * t433, t579, fma(t416, t580, t299_f)));
-    let t301_f = fma(t397, t591, fma(t376, t592, fma(t355, t593, t300_f)));
-    let t302_f = fma(t450, t588, fma(t432, t589, fma(t413, t590, t301_f)));
-    let t303_f = fma(
-        t480 * t581,
+        t490 * t561,
         t591,
-        fma(t479 * t582, t592, fma(t478 * t583, t593, t302_f)),
+        fma(t489 * t562, t592, fma(t488 * t563, t593, t297_f)),
     );
-    let t304_f = fma(t399, t581, fma(t384, t582, fma(t358, t583, -s4_12) - s6_10));
-    let t305_f = fma(t355, t603, fma(t434, t579, fma(t418, t580, t304_f)));
-    let t306_f = fma(t413, t600, fma(t397, t601, fma(t376, t602, t305_f)));
-    let t307_f = fma(t478 * t583, t603, fma(t450, t598, fma(t432, t599, t306_f)));
+    let t299_f = fma(t446, t561, fma(t353, t562, fma(t352, t563, -s1_11) - s5_7));
+    let t300_f = fma(t462, t558, fma(dq6 * t51, t559, fma(t451, t560, t299_f)));
+    let t301_f = fma(t433, t601, fma(t438, t602, fma(t440, t603, t300_f)));
+    let t302_f = fma(t278, t598, fma(t356, t599, fma(t405, t600, t301_f)));
+    let t303_f = fma(
+        t490 * t561,
+        t601,
+        fma(t489 * t562, t602, fma(t488 * t563, t603, t302_f)),
+    );
+    let t304_f = fma(t447, t561, fma(t273, t562, fma(t272, t563, -s1_12) - s6_7));
+    let t305_f = fma(t440, t613, fma(t457, t559, fma(t452, t560, t304_f)));
+    let t306_f = fma(t405, t610, fma(t433, t611, fma(t438, t612, t305_f)));
+    let t307_f = fma(t488 * t563, t613, fma(t278, t608, fma(t356, t609, t306_f)));
     let t308_f = fma(
-        t481 * t580,
-        t600,
-        fma(t480 * t581, t601, fma(t479 * t582, t602, t307_f)),
+        t491 * t560,
+        t610,
+        fma(t490 * t561, t611, fma(t489 * t562, t612, t307_f)),
     );
     let t309_f = fma(
-        2.0 * t398,
-        t591,
-        fma(2.0 * t379, t592, fma(-2.0, s5_11, 2.0 * t357 * t593) - p.q_weight[10]),
+        2.0 * t443,
+        t571,
+        fma(2.0 * t441, t572, fma(-2.0, s2_8, 2.0 * t437 * t573) - p.q_weight[7]),
     );
     let t310_f = fma(
-        2.0 * t451,
-        t588,
-        fma(2.0 * dq6 * t433, t589, fma(2.0 * t416, t590, t309_f)),
+        2.0 * t459,
+        t568,
+        fma(2.0 * t454, t569, fma(2.0 * t449, t570, t309_f)),
     );
     let t311_f = fma(
-        t480 * t591,
-        t591,
-        fma(t479 * t592, t592, fma(t478 * t593, t593, t310_f)),
+        t490 * t571,
+        t571,
+        fma(t489 * t572, t572, fma(t488 * t573, t573, t310_f)),
     );
-    let t312_f = fma(t399, t591, fma(t384, t592, fma(t358, t593, -s5_12) - s6_11));
-    let t313_f = fma(t357, t603, fma(t434, t589, fma(t418, t590, t312_f)));
-    let t314_f = fma(t416, t600, fma(t398, t601, fma(t379, t602, t313_f)));
-    let t315_f = fma(t478 * t593, t603, fma(t451, t598, fma(dq6 * t433, t599, t314_f)));
+    let t312_f = fma(t444, t571, fma(t432, t572, fma(t431, t573, -s2_9) - s3_8));
+    let t313_f = fma(t460, t568, fma(t455, t569, fma(t450, t570, t312_f)));
+    let t314_f = fma(t443, t581, fma(t441, t582, fma(t437, t583, t313_f)));
+    let t315_f = fma(t459, t578, fma(t454, t579, fma(t449, t580, t314_f)));
     let t316_f = fma(
-        t481 * t590,
-        t600,
-        fma(t480 * t591, t601, fma(t479 * t592, t602, t315_f)),
+        t490 * t571,
+        t581,
+        fma(t489 * t572, t582, fma(t488 * t573, t583, t315_f)),
     );
-    let t317_f = fma(
-        2.0 * t399,
+    let t317_f = fma(t445, t571, fma(t404, t572, fma(t403, t573, -s2_10) - s4_8));
+    let t318_f = fma(t461, t568, fma(t456, t569, fma(t50, t570, t317_f)));
+    let t319_f = fma(t443, t591, fma(t441, t592, fma(t437, t593, t318_f)));
+    let t320_f = fma(t459, t588, fma(t454, t589, fma(t449, t590, t319_f)));
+    let t321_f = fma(
+        t490 * t571,
+        t591,
+        fma(t489 * t572, t592, fma(t488 * t573, t593, t320_f)),
+    );
+    let t322_f = fma(t446, t571, fma(t353, t572, fma(t352, t573, -s2_11) - s5_8));
+    let t323_f = fma(t462, t568, fma(dq6 * t51, t569, fma(t451, t570, t322_f)));
+    let t324_f = fma(t443, t601, fma(t441, t602, fma(t437, t603, t323_f)));
+    let t325_f = fma(t459, t598, fma(t454, t599, fma(t449, t600, t324_f)));
+    let t326_f = fma(
+        t490 * t571,
         t601,
-        fma(2.0 * t384, t602, fma(-2.0, s6_12, 2.0 * t358 * t603) - p.q_weight[11]),
+        fma(t489 * t572, t602, fma(t488 * t573, t603, t325_f)),
     );
-    let t318_f = fma(
-        t478 * t603,
-        t603,
-        fma(2.0 * t434, t599, fma(2.0 * t418, t600, t317_f)),
+    let t327_f = fma(t447, t571, fma(t273, t572, fma(t272, t573, -s2_12) - s6_8));
+    let t328_f = fma(t437, t613, fma(t457, t569, fma(t452, t570, t327_f)));
+    let t329_f = fma(t449, t610, fma(t443, t611, fma(t441, t612, t328_f)));
+    let t330_f = fma(t488 * t573, t613, fma(t459, t608, fma(t454, t609, t329_f)));
+    let t331_f = fma(
+        t491 * t570,
+        t610,
+        fma(t490 * t571, t611, fma(t489 * t572, t612, t330_f)),
     );
-    let t319_f = fma(
-        t481 * t600,
-        t600,
-        fma(t480 * t601, t601, fma(t479 * t602, t602, t318_f)),
+    let t332_f = fma(
+        2.0 * t444,
+        t581,
+        fma(2.0 * t432, t582, fma(-2.0, s3_9, 2.0 * t431 * t583) - p.q_weight[8]),
+    );
+    let t333_f = fma(
+        2.0 * t460,
+        t578,
+        fma(2.0 * t455, t579, fma(2.0 * t450, t580, t332_f)),
+    );
+    let t334_f = fma(
+        t490 * t581,
+        t581,
+        fma(t489 * t582, t582, fma(t488 * t583, t583, t333_f)),
+    );
+    let t335_f = fma(t445, t581, fma(t404, t582, fma(t403, t583, -s3_10) - s4_9));
+    let t336_f = fma(t461, t578, fma(t456, t579, fma(t50, t580, t335_f)));
+    let t337_f = fma(t444, t591, fma(t432, t592, fma(t431, t593, t336_f)));
+    let t338_f = fma(t460, t588, fma(t455, t589, fma(t450, t590, t337_f)));
+    let t339_f = fma(
+        t490 * t581,
+        t591,
+        fma(t489 * t582, t592, fma(t488 * t583, t593, t338_f)),
+    );
+    let t340_f = fma(t446, t581, fma(t353, t582, fma(t352, t583, -s3_11) - s5_9));
+    let t341_f = fma(t462, t578, fma(dq6 * t51, t579, fma(t451, t580, t340_f)));
+    let t342_f = fma(t444, t601, fma(t432, t602, fma(t431, t603, t341_f)));
+    let t343_f = fma(t460, t598, fma(t455, t599, fma(t450, t600, t342_f)));
+    let t344_f = fma(
+        t490 * t581,
+        t601,
+        fma(t489 * t582, t602, fma(t488 * t583, t603, t343_f)),
+    );
+    let t345_f = fma(t447, t581, fma(t273, t582, fma(t272, t583, -s3_12) - s6_9));
+    let t346_f = fma(t431, t613, fma(t457, t579, fma(t452, t580, t345_f)));
+    let t347_f = fma(t450, t610, fma(t444, t611, fma(t432, t612, t346_f)));
+    let t348_f = fma(t488 * t583, t613, fma(t460, t608, fma(t455, t609, t347_f)));
+    let t349_f = fma(
+        t491 * t580,
+        t610,
+        fma(t490 * t581, t611, fma(t489 * t582, t612, t348_f)),
+    );
+    let t350_f = fma(
+        2.0 * t445,
+        t591,
+        fma(2.0 * t404, t592, fma(-2.0, s4_10, 2.0 * t403 * t593) - p.q_weight[9]),
+    );
+    let t351_f = fma(
+        2.0 * t461,
+        t588,
+        fma(2.0 * t456, t589, fma(2.0 * t50, t590, t350_f)),
+    );
+    let t352_f = fma(
+        t490 * t591,
+        t591,
+        fma(t489 * t592, t592, fma(t488 * t593, t593, t351_f)),
+    );
+    let t353_f = fma(t446, t591, fma(t353, t592, fma(t352, t593, -s4_11) - s5_10));
+    let t354_f = fma(t462, t588, fma(dq6 * t51, t589, fma(t451, t590, t353_f)));
+    let t355_f = fma(t445, t601, fma(t404, t602, fma(t403, t603, t354_f)));
+    let t356_f = fma(t461, t598, fma(t456, t599, fma(t50, t600, t355_f)));
+    let t357_f = fma(
+        t490 * t591,
+        t601,
+        fma(t489 * t592, t602, fma(t488 * t593, t603, t356_f)),
+    );
+    let t358_f = fma(t447, t591, fma(t273, t592, fma(t272, t593, -s4_12) - s6_10));
+    let t359_f = fma(t403, t613, fma(t457, t589, fma(t452, t590, t358_f)));
+    let t360_f = fma(t50, t610, fma(t445, t611, fma(t404, t612, t359_f)));
+    let t361_f = fma(t488 * t593, t613, fma(t461, t608, fma(t456, t609, t360_f)));
+    let t362_f = fma(
+        t491 * t590,
+        t610,
+        fma(t490 * t591, t611, fma(t489 * t592, t612, t361_f)),
+    );
+    let t363_f = fma(
+        2.0 * t446,
+        t601,
+        fma(2.0 * t353, t602, fma(-2.0, s5_11, 2.0 * t352 * t603) - p.q_weight[10]),
+    );
+    let t364_f = fma(
+        2.0 * t462,
+        t598,
+        fma(2.0 * dq6 * t51, t599, fma(2.0 * t451, t600, t363_f)),
+    );
+    let t365_f = fma(
+        t490 * t601,
+        t601,
+        fma(t489 * t602, t602, fma(t488 * t603, t603, t364_f)),
+    );
+    let t366_f = fma(t447, t601, fma(t273, t602, fma(t272, t603, -s5_12) - s6_11));
+    let t367_f = fma(t352, t613, fma(t457, t599, fma(t452, t600, t366_f)));
+    let t368_f = fma(t451, t610, fma(t446, t611, fma(t353, t612, t367_f)));
+    let t369_f = fma(t488 * t603, t613, fma(t462, t608, fma(dq6 * t51, t609, t368_f)));
+    let t370_f = fma(
+        t491 * t600,
+        t610,
+        fma(t490 * t601, t611, fma(t489 * t602, t612, t369_f)),
+    );
+    let t371_f = fma(
+        2.0 * t447,
+        t611,
+        fma(2.0 * t273, t612, fma(-2.0, s6_12, 2.0 * t272 * t613) - p.q_weight[11]),
+    );
+    let t372_f = fma(
+        t488 * t613,
+        t613,
+        fma(2.0 * t457, t609, fma(2.0 * t452, t610, t371_f)),
+    );
+    let t373_f = fma(
+        t491 * t610,
+        t610,
+        fma(t490 * t611, t611, fma(t489 * t612, t612, t372_f)),
     );
     [
-        fma(t483 * t488, t488, fma(t482 * t489, t489, fma(t481 * t490, t490, t98_f))),
-        fma(t483 * t488, t498, fma(t482 * t489, t499, t99_f)),
-        fma(t483 * t488, t508, fma(t482 * t489, t509, t100_f)),
-        fma(t483 * t488, t518, fma(t482 * t489, t519, t101_f)),
-        fma(t483 * t488, t528, fma(t482 * t489, t529, t102_f)),
-        fma(t483 * t488, t538, fma(t482 * t489, t539, t103_f)),
-        fma(t483 * t488, t548, fma(t482 * t489, t549, fma(t481 * t490, t550, t106_f))),
-        fma(t483 * t488, t558, fma(t482 * t489, t559, fma(t481 * t490, t560, t109_f))),
-        fma(t483 * t488, t568, fma(t482 * t489, t569, fma(t481 * t490, t570, t112_f))),
-        fma(t483 * t488, t578, fma(t482 * t489, t579, fma(t481 * t490, t580, t115_f))),
-        fma(t483 * t488, t588, fma(t482 * t489, t589, fma(t481 * t490, t590, t118_f))),
-        fma(t483 * t488, t598, fma(t482 * t489, t599, t121_f)),
-        fma(t483 * t498, t498, fma(t482 * t499, t499, fma(t481 * t500, t500, t122_f))),
-        fma(t483 * t498, t508, fma(t482 * t499, t509, t123_f)),
-        fma(t483 * t498, t518, fma(t482 * t499, t519, t124_f)),
-        fma(t483 * t498, t528, fma(t482 * t499, t529, t125_f)),
-        fma(t483 * t498, t538, fma(t482 * t499, t539, t126_f)),
-        fma(t483 * t498, t548, fma(t482 * t499, t549, fma(t481 * t500, t550, t129_f))),
-        fma(t483 * t498, t558, fma(t482 * t499, t559, fma(t481 * t500, t560, t132_f))),
-        fma(t483 * t498, t568, fma(t482 * t499, t569, fma(t481 * t500, t570, t135_f))),
-        fma(t483 * t498, t578, fma(t482 * t499, t579, fma(t481 * t500, t580, t138_f))),
-        fma(t483 * t498, t588, fma(t482 * t499, t589, fma(t481 * t500, t590, t141_f))),
-        fma(t483 * t498, t598, fma(t482 * t499, t599, t144_f)),
-        fma(t483 * t508, t508, fma(t482 * t509, t509, fma(t481 * t510, t510, t145_f))),
-        fma(t483 * t508, t518, fma(t482 * t509, t519, t146_f)),
-        fma(t483 * t508, t528, fma(t482 * t509, t529, t147_f)),
-        fma(t483 * t508, t538, fma(t482 * t509, t539, t148_f)),
-        fma(t483 * t508, t548, fma(t482 * t509, t549, fma(t481 * t510, t550, t151_f))),
-        fma(t483 * t508, t558, fma(t482 * t509, t559, fma(t481 * t510, t560, t154_f))),
-        fma(t483 * t508, t568, fma(t482 * t509, t569, fma(t481 * t510, t570, t157_f))),
-        fma(t483 * t508, t578, fma(t482 * t509, t579, fma(t481 * t510, t580, t160_f))),
-        fma(t483 * t508, t588, fma(t482 * t509, t589, fma(t481 * t510, t590, t163_f))),
-        fma(t483 * t508, t598, fma(t482 * t509, t599, t166_f)),
-        fma(t483 * t518, t518, fma(t482 * t519, t519, fma(t481 * t520, t520, t167_f))),
-        fma(t483 * t518, t528, fma(t482 * t519, t529, t168_f)),
-        fma(t483 * t518, t538, fma(t482 * t519, t539, t169_f)),
-        fma(t483 * t518, t548, fma(t482 * t519, t549, fma(t481 * t520, t550, t172_f))),
-        fma(t483 * t518, t558, fma(t482 * t519, t559, fma(t481 * t520, t560, t175_f))),
-        fma(t483 * t518, t568, fma(t482 * t519, t569, fma(t481 * t520, t570, t178_f))),
-        fma(t483 * t518, t578, fma(t482 * t519, t579, fma(t481 * t520, t580, t181_f))),
-        fma(t483 * t518, t588, fma(t482 * t519, t589, fma(t481 * t520, t590, t184_f))),
-        fma(t483 * t518, t598, fma(t482 * t519, t599, t187_f)),
-        fma(t483 * t528, t528, fma(t482 * t529, t529, fma(t481 * t530, t530, t188_f))),
-        fma(t483 * t528, t538, fma(t482 * t529, t539, t189_f)),
-        fma(t483 * t528, t548, fma(t482 * t529, t549, fma(t481 * t530, t550, t192_f))),
-        fma(t483 * t528, t558, fma(t482 * t529, t559, fma(t481 * t530, t560, t195_f))),
-        fma(t483 * t528, t568, fma(t482 * t529, t569, fma(t481 * t530, t570, t198_f))),
-        fma(t483 * t528, t578, fma(t482 * t529, t579, fma(t481 * t530, t580, t201_f))),
-        fma(t483 * t528, t588, fma(t482 * t529, t589, fma(t481 * t530, t590, t204_f))),
-        fma(t483 * t528, t598, fma(t482 * t529, t599, t207_f)),
-        fma(t483 * t538, t538, fma(t482 * t539, t539, fma(t481 * t540, t540, t208_f))),
-        fma(t483 * t538, t548, fma(t482 * t539, t549, fma(t481 * t540, t550, t211_f))),
-        fma(t483 * t538, t558, fma(t482 * t539, t559, fma(t481 * t540, t560, t214_f))),
-        fma(t483 * t538, t568, fma(t482 * t539, t569, fma(t481 * t540, t570, t217_f))),
-        fma(t483 * t538, t578, fma(t482 * t539, t579, fma(t481 * t540, t580, t220_f))),
-        fma(t483 * t538, t588, fma(t482 * t539, t589, fma(t481 * t540, t590, t223_f))),
-        fma(t483 * t538, t598, fma(t482 * t539, t599, t226_f)),
-        fma(t483 * t548, t548, fma(t482 * t549, t549, fma(t481 * t550, t550, t229_f))),
-        fma(t483 * t548, t558, fma(t482 * t549, t559, fma(t481 * t550, t560, t234_f))),
-        fma(t483 * t548, t568, fma(t482 * t549, t569, fma(t481 * t550, t570, t239_f))),
-        fma(t483 * t548, t578, fma(t482 * t549, t579, fma(t481 * t550, t580, t244_f))),
-        fma(t483 * t548, t588, fma(t482 * t549, t589, fma(t481 * t550, t590, t249_f))),
-        fma(t483 * t548, t598, fma(t482 * t549, t599, t254_f)),
-        fma(t483 * t558, t558, fma(t482 * t559, t559, fma(t481 * t560, t560, t257_f))),
-        fma(t483 * t558, t568, fma(t482 * t559, t569, fma(t481 * t560, t570, t262_f))),
-        fma(t483 * t558, t578, fma(t482 * t559, t579, fma(t481 * t560, t580, t267_f))),
-        fma(t483 * t558, t588, fma(t482 * t559, t589, fma(t481 * t560, t590, t272_f))),
-        fma(t483 * t558, t598, fma(t482 * t559, t599, t277_f)),
-        fma(t483 * t568, t568, fma(t482 * t569, t569, fma(t481 * t570, t570, t280_f))),
-        fma(t483 * t568, t578, fma(t482 * t569, t579, fma(t481 * t570, t580, t285_f))),
-        fma(t483 * t568, t588, fma(t482 * t569, t589, fma(t481 * t570, t590, t290_f))),
-        fma(t483 * t568, t598, fma(t482 * t569, t599, t295_f)),
-        fma(t483 * t578, t578, fma(t482 * t579, t579, fma(t481 * t580, t580, t298_f))),
-        fma(t483 * t578, t588, fma(t482 * t579, t589, fma(t481 * t580, t590, t303_f))),
-        fma(t483 * t578, t598, fma(t482 * t579, t599, t308_f)),
-        fma(t483 * t588, t588, fma(t482 * t589, t589, fma(t481 * t590, t590, t311_f))),
-        fma(t483 * t588, t598, fma(t482 * t589, t599, t316_f)),
-        fma(t483 * t598, t598, fma(t482 * t599, t599, t319_f)),
+        fma(t493 * t498, t498, fma(t492 * t499, t499, fma(t491 * t500, t500, t152_f))),
+        fma(t493 * t498, t508, fma(t492 * t499, t509, t153_f)),
+        fma(t493 * t498, t518, fma(t492 * t499, t519, t154_f)),
+        fma(t493 * t498, t528, fma(t492 * t499, t529, t155_f)),
+        fma(t493 * t498, t538, fma(t492 * t499, t539, t156_f)),
+        fma(t493 * t498, t548, fma(t492 * t499, t549, t157_f)),
+        fma(t493 * t498, t558, fma(t492 * t499, t559, fma(t491 * t500, t560, t160_f))),
+        fma(t493 * t498, t568, fma(t492 * t499, t569, fma(t491 * t500, t570, t163_f))),
+        fma(t493 * t498, t578, fma(t492 * t499, t579, fma(t491 * t500, t580, t166_f))),
+        fma(t493 * t498, t588, fma(t492 * t499, t589, fma(t491 * t500, t590, t169_f))),
+        fma(t493 * t498, t598, fma(t492 * t499, t599, fma(t491 * t500, t600, t172_f))),
+        fma(t493 * t498, t608, fma(t492 * t499, t609, t175_f)),
+        fma(t493 * t508, t508, fma(t492 * t509, t509, fma(t491 * t510, t510, t176_f))),
+        fma(t493 * t508, t518, fma(t492 * t509, t519, t177_f)),
+        fma(t493 * t508, t528, fma(t492 * t509, t529, t178_f)),
+        fma(t493 * t508, t538, fma(t492 * t509, t539, t179_f)),
+        fma(t493 * t508, t548, fma(t492 * t509, t549, t180_f)),
+        fma(t493 * t508, t558, fma(t492 * t509, t559, fma(t491 * t510, t560, t183_f))),
+        fma(t493 * t508, t568, fma(t492 * t509, t569, fma(t491 * t510, t570, t186_f))),
+        fma(t493 * t508, t578, fma(t492 * t509, t579, fma(t491 * t510, t580, t189_f))),
+        fma(t493 * t508, t588, fma(t492 * t509, t589, fma(t491 * t510, t590, t192_f))),
+        fma(t493 * t508, t598, fma(t492 * t509, t599, fma(t491 * t510, t600, t195_f))),
+        fma(t493 * t508, t608, fma(t492 * t509, t609, t198_f)),
+        fma(t493 * t518, t518, fma(t492 * t519, t519, fma(t491 * t520, t520, t199_f))),
+        fma(t493 * t518, t528, fma(t492 * t519, t529, t200_f)),
+        fma(t493 * t518, t538, fma(t492 * t519, t539, t201_f)),
+        fma(t493 * t518, t548, fma(t492 * t519, t549, t202_f)),
+        fma(t493 * t518, t558, fma(t492 * t519, t559, fma(t491 * t520, t560, t205_f))),
+        fma(t493 * t518, t568, fma(t492 * t519, t569, fma(t491 * t520, t570, t208_f))),
+        fma(t493 * t518, t578, fma(t492 * t519, t579, fma(t491 * t520, t580, t211_f))),
+        fma(t493 * t518, t588, fma(t492 * t519, t589, fma(t491 * t520, t590, t214_f))),
+        fma(t493 * t518, t598, fma(t492 * t519, t599, fma(t491 * t520, t600, t217_f))),
+        fma(t493 * t518, t608, fma(t492 * t519, t609, t220_f)),
+        fma(t493 * t528, t528, fma(t492 * t529, t529, fma(t491 * t530, t530, t221_f))),
+        fma(t493 * t528, t538, fma(t492 * t529, t539, t222_f)),
+        fma(t493 * t528, t548, fma(t492 * t529, t549, t223_f)),
+        fma(t493 * t528, t558, fma(t492 * t529, t559, fma(t491 * t530, t560, t226_f))),
+        fma(t493 * t528, t568, fma(t492 * t529, t569, fma(t491 * t530, t570, t229_f))),
+        fma(t493 * t528, t578, fma(t492 * t529, t579, fma(t491 * t530, t580, t232_f))),
+        fma(t493 * t528, t588, fma(t492 * t529, t589, fma(t491 * t530, t590, t235_f))),
+        fma(t493 * t528, t598, fma(t492 * t529, t599, fma(t491 * t530, t600, t238_f))),
+        fma(t493 * t528, t608, fma(t492 * t529, t609, t241_f)),
+        fma(t493 * t538, t538, fma(t492 * t539, t539, fma(t491 * t540, t540, t242_f))),
+        fma(t493 * t538, t548, fma(t492 * t539, t549, t243_f)),
+        fma(t493 * t538, t558, fma(t492 * t539, t559, fma(t491 * t540, t560, t246_f))),
+        fma(t493 * t538, t568, fma(t492 * t539, t569, fma(t491 * t540, t570, t249_f))),
+        fma(t493 * t538, t578, fma(t492 * t539, t579, fma(t491 * t540, t580, t252_f))),
+        fma(t493 * t538, t588, fma(t492 * t539, t589, fma(t491 * t540, t590, t255_f))),
+        fma(t493 * t538, t598, fma(t492 * t539, t599, fma(t491 * t540, t600, t258_f))),
+        fma(t493 * t538, t608, fma(t492 * t539, t609, t261_f)),
+        fma(t493 * t548, t548, fma(t492 * t549, t549, fma(t491 * t550, t550, t262_f))),
+        fma(t493 * t548, t558, fma(t492 * t549, t559, fma(t491 * t550, t560, t265_f))),
+        fma(t493 * t548, t568, fma(t492 * t549, t569, fma(t491 * t550, t570, t268_f))),
+        fma(t493 * t548, t578, fma(t492 * t549, t579, fma(t491 * t550, t580, t271_f))),
+        fma(t493 * t548, t588, fma(t492 * t549, t589, fma(t491 * t550, t590, t274_f))),
+        fma(t493 * t548, t598, fma(t492 * t549, t599, fma(t491 * t550, t600, t277_f))),
+        fma(t493 * t548, t608, fma(t492 * t549, t609, t280_f)),
+        fma(t493 * t558, t558, fma(t492 * t559, t559, fma(t491 * t560, t560, t283_f))),
+        fma(t493 * t558, t568, fma(t492 * t559, t569, fma(t491 * t560, t570, t288_f))),
+        fma(t493 * t558, t578, fma(t492 * t559, t579, fma(t491 * t560, t580, t293_f))),
+        fma(t493 * t558, t588, fma(t492 * t559, t589, fma(t491 * t560, t590, t298_f))),
+        fma(t493 * t558, t598, fma(t492 * t559, t599, fma(t491 * t560, t600, t303_f))),
+        fma(t493 * t558, t608, fma(t492 * t559, t609, t308_f)),
+        fma(t493 * t568, t568, fma(t492 * t569, t569, fma(t491 * t570, t570, t311_f))),
+        fma(t493 * t568, t578, fma(t492 * t569, t579, fma(t491 * t570, t580, t316_f))),
+        fma(t493 * t568, t588, fma(t492 * t569, t589, fma(t491 * t570, t590, t321_f))),
+        fma(t493 * t568, t598, fma(t492 * t569, t599, fma(t491 * t570, t600, t326_f))),
+        fma(t493 * t568, t608, fma(t492 * t569, t609, t331_f)),
+        fma(t493 * t578, t578, fma(t492 * t579, t579, fma(t491 * t580, t580, t334_f))),
+        fma(t493 * t578, t588, fma(t492 * t579, t589, fma(t491 * t580, t590, t339_f))),
+        fma(t493 * t578, t598, fma(t492 * t579, t599, fma(t491 * t580, t600, t344_f))),
+        fma(t493 * t578, t608, fma(t492 * t579, t609, t349_f)),
+        fma(t493 * t588, t588, fma(t492 * t589, t589, fma(t491 * t590, t590, t352_f))),
+        fma(t493 * t588, t598, fma(t492 * t589, t599, fma(t491 * t590, t600, t357_f))),
+        fma(t493 * t588, t608, fma(t492 * t589, t609, t362_f)),
+        fma(t493 * t598, t598, fma(t492 * t599, t599, fma(t491 * t600, t600, t365_f))),
+        fma(t493 * t598, t608, fma(t492 * t599, t609, t370_f)),
+        fma(t493 * t608, t608, fma(t492 * t609, t609, t373_f)),
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -6952,437 +5531,405 @@ pub fn control(
     let t7 = q5.sin();
     let t8 = q6.cos();
     let t9 = q6.sin();
-    let t10 = t0 * t3;
-    let t11 = t1 * t2;
-    let t12 = t10 + t11;
-    let t13 = t2 * t4 * t6;
-    let t14 = t3 * t7;
-    let t15 = t2 * t4 * t7;
-    let t16 = t3 * t6;
-    let t17 = -t15 - t16;
-    let t18 = t3 * t4 * t6;
-    let t19 = t2 * t7;
-    let t20 = t18 + t19;
-    let t21 = t3 * t4 * t7;
-    let t22 = t2 * t6;
-    let t23 = t22 - t21;
-    let t24 = p.r2y * p.r2y;
-    let t25 = p.a2 * t3;
-    let t26 = p.a3 + p.r3x;
-    let t27 = p.r3z * p.r3z;
-    let t28 = p.d3 * t5;
-    let t29 = p.a3 * t4;
-    let t30 = p.i6zz * t5 * t7;
-    let t31 = p.i6xx * t9 * t9;
-    let t32 = t9 * t9;
-    let t33 = p.a3 * p.m6 * p.r6z * t7;
-    let t34 = p.m6 * p.r6z * p.r6z;
-    let t35 = p.i6yy * t9 * t9;
-    let t36 = 1.0 - t32;
-    let t37 = p.i6xx * t36;
-    let t38 = p.i5xx - p.i5zz - p.i6zz + t34 + t35 + t37;
-    let t39 = t7 * t38;
-    let t40 = t7 * t7 * t38;
-    let t41 = fma(2.0, t32, -1.0);
-    let t42 = p.i6xx * t41;
-    let t43 = fma(-2.0, t32, 1.0);
-    let t44 = p.i6yy * t43;
-    let t45 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t42 + t44;
-    let t46 = p.i4zz - p.i4xx - p.i5xx + p.i5yy + t40 + t42 + t44;
-    let t47 = p.i6yy - p.i6xx;
-    let t48 = t5 * fma(2.0 * t4 * t6 * t8 * t9, t47, t5 * t46);
-    let t49 = p.i6xx * (t32 - 1.0);
-    let t50 = p.i5zz - p.i5xx + p.i6zz - t34 - t35 + t49;
-    let t51 = t7 * t50;
-    let t52 = p.a3 * p.m6 * p.r6z * t4;
-    let t53 = t7 * (t51 + t52);
-    let t54 = -p.m3 - p.m4 - p.m5 - p.m6;
-    let t55 = p.a3 * t54;
-    let t56 = p.m3 * p.r3x;
-    let t57 = p.a3 * fma(-2.0, t56, t55);
-    let t58 = p.m4 + p.m5 + p.m6;
-    let t59 = p.d4 * t58;
-    let t60 = p.m4 * p.r4y;
-    let t61 = p.m6 * p.r6z * t6;
-    let t62 = p.d4 * fma(2.0, t61, fma(2.0, t60, t59));
-    let t63 = p.r3x * p.r3x;
-    let t64 = p.m3 * (t27 - t63);
-    let t65 = p.m4 * p.r4y * p.r4y;
-    let t66 = fma(
-        2.0,
-        t53,
-        p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx - p.i5zz - p.i6zz + t34 + t35 + t37
-            + t48,
-    ) + t57 + t62 + t64 + t65;
-    let t67 = t6 * t50;
-    let t68 = p.d4 * p.m6 * p.r6z;
-    let t69 = t67 - t68;
-    let t70 = p.i6xx - p.i6yy;
-    let t71 = p.m3 * p.r3z;
-    let t72 = t59 + t60 + t61 + t71;
-    let t73 = p.m3 * p.r3x * p.r3z;
-    let t74 = fma(p.a3, t72, t7 * fma(t5 * t8 * t9, t70, t4 * t69)) + t73;
-    let t75 = p.m6 * p.r6z * t4 * t7;
-    let t76 = t55 - t56 + t75;
-    let t77 = t5
-        * fma(
-            2.0 * t4 * t6 * t8 * t9,
-            t70,
-            t5
-                * fma(
-                    p.i6yy,
-                    t41,
-                    fma(
-                        p.i6xx,
-                        t43,
-                        fma(t7 * t7, t50, p.i4xx - p.i4zz + p.i5xx - p.i5yy),
-                    ),
-                ),
-        );
-    let t78 = p.a3 * (p.m3 + p.m4 + p.m5 + p.m6);
-    let t79 = p.d4 * (-p.m4 - p.m5 - p.m6);
-    let t80 = t2 * t76;
-    let t81 = p.m2 * p.r2x;
-    let t82 = p.r2x * p.r2x;
-    let t83 = fma(t6, t38, t68);
-    let t84 = fma(t5 * t8 * t9, t47, t4 * t83);
-    let t85 = t7 * t84;
-    let t86 = t79 - t60 - t61 - t71;
-    let t87 = t2 * t86;
-    let t88 = p.m2 * p.r2y;
-    let t89 = p.a3 * t86;
-    let t90 = t2 * (t56 - t75 + t78);
-    let t91 = p.a2 * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6);
-    let t92 = p.m6 * p.r6z * (t28 - t29);
-    let t93 = t5 * t6 * t8 * t9 * t70;
-    let t94 = fma(
-        p.m3 * p.r3y,
-        t26,
-        fma(p.d3, t76, fma(t5, fma(2.0, t93, fma(t4, t46, -t33)), t6 * t8 * t9 * t47)),
+    let t10 = t0;
+    let t11 = -t1;
+    let t12 = p.a2 * t0;
+    let t13 = t1;
+    let t14 = p.a2 * t1;
+    let t15 = t2 * t10;
+    let t16 = t3 * t10;
+    let t17 = fma(t3, t11, t15);
+    let t18 = fma(t2, t11, -t16);
+    let t19 = fma(p.a3 * t3, t11, fma(p.a3 * t2, t10, t12));
+    let t20 = fma(t2, t13, t16);
+    let t21 = fma(-t3, t13, t15);
+    let t22 = fma(p.a3 * t3, t10, fma(p.a3 * t2, t13, t14));
+    let t23 = t4 * t17;
+    let t24 = t5 * t17;
+    let t25 = fma(p.d4, t18, t19);
+    let t26 = t4 * t20;
+    let t27 = t5 * t20;
+    let t28 = fma(p.d4, t21, t22);
+    let t29 = -t5;
+    let t30 = t4;
+    let t31 = fma(t7, t18, t6 * t23);
+    let t32 = -t24;
+    let t33 = fma(-t7, t23, t6 * t18);
+    let t34 = fma(t7, t21, t6 * t26);
+    let t35 = -t27;
+    let t36 = fma(-t7, t26, t6 * t21);
+    let t37 = t6 * t29;
+    let t38 = -t30;
+    let t39 = -t7 * t29;
+    let t40 = fma(t9, t32, t8 * t31);
+    let t41 = fma(-t9, t31, t8 * t32);
+    let t42 = fma(t9, t35, t8 * t34);
+    let t43 = fma(-t9, t34, t8 * t35);
+    let t44 = fma(t9, t38, t8 * t37);
+    let t45 = fma(-t9, t37, t8 * t38);
+    let t46 = p.m3 * p.r3x;
+    let t47 = p.m6 * p.r6z * t4 * t7;
+    let t48 = fma(
+        -p.m3,
+        p.r3z,
+        fma(-p.m6 * p.r6z, t6, fma(-p.m4, p.r4y, p.d4 * (-p.m4 - p.m5 - p.m6))),
     );
-    let t95 = p.m3 * p.r3y * p.r3z;
-    let t96 = t4 * t8 * t9 * t47;
-    let t97 = t7 * fma(t5, t69, t96);
-    let t98 = fma(-p.a3 * p.m6, p.r6z, t4 * t7 * t38);
-    let t99 = t3 * t76;
-    let t100 = t87 + t99;
-    let t101 = p.i6yy * t36;
-    let t102 = fma(p.m6 * p.r6z, fma(p.d4, t6, p.r6z), p.i5yy + t31) + t101;
-    let t103 = t14 - t13;
-    let t104 = fma(t1, t103, t0 * (-t18 - t19));
-    let t105 = t3 * t86;
-    let t106 = p.a3 * (fma(-2.0, t75, 2.0 * t56) + t78);
-    let t107 = p.m3 * (t27 + t63);
-    let t108 = t90 + t105;
-    let t0_f = fma(
-        p.d4,
-        fma(-2.0, t61, fma(-2.0, t60, t79)),
-        fma(
-            p.a3,
-            fma(2.0, t56, t78),
-            fma(
-                2.0 * t7,
-                t39 - t52,
-                p.i3zz - p.i3xx - p.i4xx + p.i4yy - p.i5xx + p.i5zz + p.i6zz - t34 - t35
-                    + t49 - t65 + t77,
-            ),
-        ),
+    let t49 = t2 * t48;
+    let t50 = t2 * fma(p.a3, p.m3 + p.m4 + p.m5 + p.m6, t46 - t47);
+    let t51 = t3 * (fma(p.a3, -p.m3 - p.m4 - p.m5 - p.m6, -t46) + t47);
+    let t52 = t3 * t48;
+    let t53 = fma(p.r2y, t11, fma(p.r2x, t10, t12));
+    let t54 = fma(p.r2y, t10, fma(p.r2x, t13, t14));
+    let t55 = p.m2 * t54;
+    let t56 = p.m2 * fma(t54, t54, fma(t53, t53, p.r2z * p.r2z));
+    let t57 = -t12;
+    let t58 = fma(p.r3z, t18, fma(p.r3x, t17, t19));
+    let t59 = fma(p.r3z, t21, fma(p.r3x, t20, t22));
+    let t60 = p.d3 - p.r3y;
+    let t61 = p.m3 * t59;
+    let t62 = p.m3 * t60;
+    let t63 = p.m3 * fma(t60, t60, fma(t59, t59, t58 * t58));
+    let t64 = -p.d3 * t21;
+    let t65 = p.d3 * t18;
+    let t66 = fma(-t18, t22, t19 * t21);
+    let t67 = fma(p.r4y, t18, t25);
+    let t68 = fma(p.r4y, t21, t28);
+    let t69 = p.m4 * t67;
+    let t70 = p.m4 * t68;
+    let t71 = p.d3 * p.m4;
+    let t72 = p.d3 * p.d3;
+    let t73 = p.m4 * (fma(t68, t68, t67 * t67) + t72);
+    let t74 = fma(-p.d3, t27, t28 * t30);
+    let t75 = fma(-t25, t30, p.d3 * t24);
+    let t76 = p.m5 * t25;
+    let t77 = p.m5 * t28;
+    let t78 = p.d3 * p.m5;
+    let t79 = p.m5 * fma(t28, t28, fma(t25, t25, t72));
+    let t80 = fma(-p.d3, t36, t28 * t39);
+    let t81 = fma(p.r6z, t33, t25);
+    let t82 = fma(p.r6z, t36, t28);
+    let t83 = fma(p.r6z, t39, p.d3);
+    let t84 = p.m6 * t81;
+    let t85 = p.m6 * t82;
+    let t86 = p.m6 * t83;
+    let t87 = p.m6 * fma(t83, t83, fma(t82, t82, t81 * t81));
+    let t88 = fma(
+        -t82,
+        t84,
+        fma(p.i6zz * t33, t36, fma(p.i6yy * t41, t43, p.i6xx * t40 * t42)),
     );
-    let t1_f = fma(
-        p.a2,
-        fma(2.0, t90, 2.0 * t81) + t91,
-        fma(
-            t3,
-            fma(2.0 * p.a2, t86, fma(2.0 * t2, t85 - t73 + t89, t3 * t66)),
-            fma(
-                t1,
-                fma(
-                    2.0 * t0,
-                    fma(-p.m2 * p.r2x, p.r2y, fma(p.a2, t87 - t88, t85 - t73) + t89),
-                    fma(
-                        t1,
-                        fma(
-                            p.m2,
-                            t24 - t82,
-                            fma(
-                                p.a2,
-                                fma(
-                                    -2.0,
-                                    t81,
-                                    fma(p.a2, -p.m2 - p.m3 - p.m4 - p.m5 - p.m6, 2.0 * t80),
-                                ),
-                                fma(
-                                    2.0,
-                                    t53,
-                                    p.i2xx - p.i2yy + p.i3xx - p.i3zz + p.i4xx - p.i4yy + p.i5xx
-                                        - p.i5zz - p.i6zz + t34 + t35 + t37 + t48,
-                                ) + t57 + t62 + t64 + t65,
-                            ),
-                        ),
-                        2.0 * t3
-                            * fma(
-                                t1,
-                                fma(
-                                    p.a2,
-                                    t72,
-                                    fma(2.0 * t2, t74, t3 * fma(p.m3, t63 - t27, t0_f)),
-                                ),
-                                t0 * fma(p.a2, t76, fma(2.0 * t3, t74, t2 * t66)),
-                            ),
-                    ),
-                ),
-                p.i1yy + p.i2yy + p.i3zz + p.i4yy + p.i5zz + p.i6zz,
-            ),
-        ),
+    let t89 = fma(
+        -t83,
+        t84,
+        fma(p.i6zz * t33, t39, fma(p.i6yy * t41, t45, p.i6xx * t40 * t44)),
     );
-    let t2_f = fma(
-        p.a3 * p.a3,
-        t58,
-        fma(
-            p.m3,
-            fma(
-                p.r3y,
-                p.r3y,
-                fma(p.d3, fma(-2.0, p.r3y, p.d3), fma(p.a3, fma(2.0, p.r3x, p.a3), t63)),
-            ),
-            fma(t7, fma(2.0, t92, t39), t1_f),
-        ),
+    let t90 = fma(
+        -t82,
+        t85,
+        fma(p.i6zz * t36, t36, fma(p.i6yy * t43, t43, p.i6xx * t42 * t42)) + t87,
     );
-    let t109 = fma(p.m2, fma(p.r2z, p.r2z, t82), fma(p.d3 * p.d3, t58, t2_f));
-    let t110 = 1.0 / t109;
+    let t91 = fma(
+        -t83,
+        t85,
+        fma(p.i6zz * t36, t39, fma(p.i6yy * t43, t45, p.i6xx * t42 * t44)),
+    );
+    let t92 = fma(
+        -t83,
+        t86,
+        fma(p.i6zz * t39, t39, fma(p.i6yy * t45, t45, p.i6xx * t44 * t44)) + t87,
+    );
+    let t93 = p.m5 + p.m6;
+    let t94 = t76 + t84;
+    let t95 = t77 + t85;
+    let t96 = t78 + t86;
+    let t97 = fma(
+        -t28,
+        t76,
+        fma(p.i5zz * t33, t36, fma(p.i5yy * t32, t35, p.i5xx * t31 * t34)),
+    ) + t88;
+    let t98 = fma(
+        -p.d3,
+        t76,
+        fma(p.i5zz * t33, t39, fma(p.i5yy * t32, t38, p.i5xx * t31 * t37)),
+    ) + t89;
+    let t99 = fma(
+        -t28,
+        t77,
+        fma(p.i5zz * t36, t36, fma(p.i5yy * t35, t35, p.i5xx * t34 * t34)) + t79,
+    ) + t90;
+    let t100 = fma(
+        -p.d3,
+        t77,
+        fma(p.i5zz * t36, t39, fma(p.i5yy * t35, t38, p.i5xx * t34 * t37)),
+    ) + t91;
+    let t101 = fma(
+        -p.d3,
+        t78,
+        fma(p.i5zz * t39, t39, fma(p.i5yy * t38, t38, p.i5xx * t37 * t37)) + t79,
+    ) + t92;
+    let t0_f = fma(t75, t94, fma(t30, t101, fma(t27, t100, t24 * t98)));
+    let t102 = fma(-t74, t95, t0_f);
+    let t103 = p.m4 + t93;
+    let t104 = t69 + t94;
+    let t105 = t70 + t95;
+    let t106 = t71 + t96;
+    let t107 = fma(
+        -t68,
+        t69,
+        fma(p.i4zz * t24, t27, fma(p.i4yy * t18, t21, p.i4xx * t23 * t26)),
+    ) + t97;
+    let t108 = fma(
+        -t68,
+        t70,
+        fma(p.i4zz * t27, t27, fma(p.i4yy * t21, t21, p.i4xx * t26 * t26)) + t73,
+    ) + t99;
+    let t109 = fma(-p.d3, t70, fma(p.i4zz * t27, t30, p.i4xx * t26 * t29)) + t100;
+    let t110 = fma(-t66, t104, fma(t64, t106, fma(t21, t108, t18 * t107)));
     let t111 = fma(
-        t0,
-        fma(-p.m2 * p.r2y, p.r2z, fma(t2, fma(p.d3, t86, t95 + t97), t3 * t94)),
-        t1
-            * fma(
-                -p.m2 * p.r2x,
-                p.r2z,
-                fma(
-                    p.a2,
-                    fma(
-                        -p.m6 * p.r6z * t5,
-                        t7,
-                        fma(p.m3, p.r3y, fma(-p.m2, p.r2z, p.d3 * t54)),
-                    ),
-                    fma(
-                        t3,
-                        fma(p.d3, t72, t7 * fma(t4 * t8 * t9, t70, t5 * t83)) - t95,
-                        t2 * t94,
-                    ),
-                ),
-            ),
-    ) * t110;
-    let t112 = fma(
-        p.m3 * p.r3y,
-        fma(t1, fma(-p.r3z, t3, t2 * t26), t0 * fma(p.r3z, t2, t3 * t26)),
+        -t64,
+        t105,
         fma(
-            t8 * t9,
+            t65,
+            t104,
             fma(
-                p.i6yy,
-                fma(t0, t15 + t16, t1 * t23),
-                p.i6xx * fma(t1, t21 - t22, t0 * t17),
+                t21,
+                t109,
+                t18 * (fma(-p.d3, t69, fma(p.i4zz * t24, t30, p.i4xx * t23 * t29)) + t98),
             ),
+        ),
+    );
+    let t112 = fma(t21, t106, t64 * t103);
+    let t113 = fma(-t18, t106, t65 * t103);
+    let t114 = p.m3 + t103;
+    let t115 = fma(p.m3, t58, t104);
+    let t116 = t61 + t105;
+    let t117 = -t60 * t61 + t109;
+    let t118 = fma(-t60, t62, p.i3yy + t63)
+        + (fma(-p.d3, t71, fma(p.i4zz * t30, t30, p.i4xx * t29 * t29) + t73) + t101);
+    let t119 = fma(-t14, t116, fma(t57, t115, t118));
+    let t120 = p.i1yy
+        + (fma(-t54, t55, fma(p.i2yy * t10, t10, p.i2xx * t13 * t13) + t56)
+            + (fma(-t59, t61, fma(p.i3zz * t21, t21, p.i3xx * t20 * t20) + t63) + t108));
+    let t121 = 1.0 / t120;
+    let t122 = (-p.r2z * t55 + t117) * t121;
+    let t123 = fma(t14, t62 + t106, t117) * t121;
+    let t124 = t110 * t121;
+    let t1_f = fma(t74, t96, fma(t30, t100, fma(t27, t99, t24 * t97)));
+    let t125 = fma(-fma(-t24, t28, t25 * t27), t94, t1_f) * t121;
+    let t2_f = fma(t80, t86, fma(t39, t91, fma(t36, t90, t33 * t88)));
+    let t126 = fma(-fma(-t28, t33, t25 * t36), t84, t2_f) * t121;
+    let t127 = fma(-t120 * t122, t122, fma(-p.r2z, p.m2 * p.r2z, p.i2zz + t56) + t118);
+    let t128 = 1.0 / t127;
+    let t129 = t128 * fma(-t120 * t122, t123, t119);
+    let t130 = t128 * fma(-t120 * t122, t124, t111);
+    let t131 = t128 * fma(-t120 * t122, t125, t102);
+    let t3_f = fma(
+        fma(-t25, t39, p.d3 * t33),
+        t84,
+        fma(t39, t92, fma(t36, t91, t33 * t89)),
+    );
+    let t132 = t128 * fma(-t120 * t122, t126, fma(-t80, t85, t3_f));
+    let t4_f = fma(
+        -t120 * t123,
+        t123,
+        fma(t57, fma(t57, t114, t115), fma(t14, fma(t14, t114, -t116), t119)),
+    );
+    let t133 = fma(-t127 * t129, t129, t4_f);
+    let t134 = 1.0 / t133;
+    let t5_f = fma(-t120 * t123, t124, fma(t57, t113, fma(t14, t112, t111)));
+    let t135 = t134 * fma(-t127 * t129, t130, t5_f);
+    let t6_f = fma(
+        -t120 * t123,
+        t125,
+        fma(
+            t57,
+            fma(t30, t94, fma(-t24, t96, t75 * t93)),
+            fma(t14, fma(t27, t96, fma(-t30, t95, t74 * t93)), t102),
+        ),
+    );
+    let t136 = t134 * fma(-t127 * t129, t131, t6_f);
+    let t137 = t134 * fma(-t127 * t129, t132, fma(-t120 * t123, t126, p.i6zz * t5 * t7));
+    let t7_f = fma(
+        t65,
+        t113,
+        fma(
+            t64,
+            t112,
             fma(
-                p.d3,
-                fma(t1, fma(t3, t72, t80), t0 * t100),
-                t5
+                t21,
+                t110,
+                t18
                     * fma(
-                        2.0 * t5 * t6 * t8 * t9,
-                        fma(p.i6yy, -t10 - t11, p.i6xx * t12),
+                        -t65,
+                        t106,
                         fma(
-                            t4,
-                            fma(t1 * t2, t45, t0 * t3 * t45),
-                            t7
-                                * fma(
-                                    t1,
-                                    fma(t3, t83, t2 * t98),
-                                    t0 * fma(t3, t98, t2 * t69),
-                                ),
+                            t66,
+                            t105,
+                            fma(
+                                t21,
+                                t107,
+                                t18
+                                    * (fma(
+                                        -t67,
+                                        t69,
+                                        fma(
+                                            p.i4zz * t24,
+                                            t24,
+                                            fma(p.i4yy * t18, t18, p.i4xx * t23 * t23),
+                                        ),
+                                    ) + t73
+                                        + (fma(
+                                            -t25,
+                                            t76,
+                                            fma(
+                                                p.i5zz * t33,
+                                                t33,
+                                                fma(p.i5yy * t32, t32, p.i5xx * t31 * t31),
+                                            ),
+                                        ) + t79
+                                            + (fma(
+                                                -t81,
+                                                t84,
+                                                fma(
+                                                    p.i6zz * t33,
+                                                    t33,
+                                                    fma(p.i6yy * t41, t41, p.i6xx * t40 * t40),
+                                                ),
+                                            ) + t87))),
+                            ),
                         ),
                     ),
             ),
         ),
-    ) * t110;
-    let t113 = fma(
-        t1 * t3,
-        -p.i4yy - p.i5zz - p.i6zz,
-        fma(
-            t0 * t2,
-            p.i4yy + p.i5zz + p.i6zz,
-            t7
-                * fma(
-                    t1,
-                    fma(t3, fma(p.m6 * p.r6z, t29 - t28, t51), t2 * t84),
-                    t0 * fma(-p.a2 * p.m6 * p.r6z, t4, fma(t2, t39 + t92, t3 * t84)),
-                ),
-        ),
-    ) * t110;
-    let t114 = fma(
-        p.d3 * p.m6 * p.r6z,
-        fma(t0, t103, t1 * t20),
-        fma(
-            t8 * t9,
-            fma(p.i6yy, fma(t0, t20, t1 * (t13 - t14)), p.i6xx * t104),
-            t5
-                * fma(
-                    t1,
-                    fma(p.a3 * p.m6 * p.r6z * t3, t6, t2 * t102),
-                    t0 * fma(p.m6 * p.r6z * t6, fma(-p.a3, t2, -p.a2), t3 * t102),
-                ),
-        ),
-    ) * t110;
-    let t115 = p.i6zz * fma(t0, t23, t1 * t17) * t110;
-    let t116 = fma(
-        -t109 * t111,
-        t111,
-        fma(
-            p.m2,
-            t24 + t82,
-            fma(
-                p.a2,
-                fma(2.0, t105, fma(2.0, t90, 2.0 * t81) + t91),
-                p.i2zz + p.i3yy + p.i4zz + p.i5yy + t31 + t34 + t62 + t65 + t77 + t101,
-            ) + t106,
-        ) + t107,
     );
-    let t117 = 1.0 / t116;
-    let t118 = t117
+    let t8_f = fma(
+        -t127 * t130,
+        t130,
+        fma(
+            -t120 * t124,
+            t124,
+            fma(t66, fma(t18, t105, fma(-t21, t104, t66 * t103)), t7_f),
+        ),
+    );
+    let t138 = fma(-t133 * t135, t135, t8_f);
+    let t139 = 1.0 / t138;
+    let t140 = t139
         * fma(
-            -t109 * t111,
-            t112,
+            -t133 * t135,
+            t136,
             fma(
-                p.a2,
-                t108,
-                p.i3yy + p.i4zz + p.i5yy + t31 + t34 + t62 + t65 + t77 + t101 + t106
-                    + t107,
+                -t127 * t130,
+                t131,
+                fma(-t120 * t124, t125, t7 * t8 * t9 * (p.i6yy - p.i6xx)),
             ),
         );
-    let t119 = t117
-        * fma(-t109 * t111, t113, t7 * fma(t5, fma(p.m6 * p.r6z, t25 - p.d4, t67), t96));
-    let t120 = t117
+    let t141 = t139
         * fma(
-            -t109 * t111,
-            t114,
-            fma(
-                p.m6 * p.r6z * t7,
-                fma(-p.a2, t2, -p.a3),
-                fma(
-                    t4,
-                    fma(p.m6 * p.r6z, fma(t6, p.d4 - t25, p.r6z), p.i5yy + t31 + t101),
-                    t93,
-                ),
-            ),
+            -t133 * t135,
+            t137,
+            fma(-t127 * t130, t132, fma(-t120 * t124, t126, p.i6zz * t6)),
         );
-    let t121 = t117 * fma(-t109 * t111, t115, t30);
-    let t122 = fma(
-        -t116 * t118,
-        t118,
-        fma(
-            -t109 * t112,
-            t112,
-            p.i3yy + p.i4zz + p.i5yy + t31 + t34 + t62 + t65 + t77 + t101 + t106 + t107,
-        ),
+    let t9_f = fma(
+        p.i6yy,
+        fma(-t9, t9, 1.0),
+        fma(p.m6 * p.r6z, p.r6z, fma(p.i6xx * t9, t9, p.i5yy)),
     );
-    let t123 = 1.0 / t122;
-    let t124 = t123 * fma(-t116 * t118, t119, fma(-t109 * t112, t113, t97));
-    let t125 = t123
-        * fma(-t116 * t118, t120, fma(-t109 * t112, t114, fma(t4, t102, t93 - t33)));
-    let t126 = t123 * fma(-t116 * t118, t121, fma(-t109 * t112, t115, t30));
-    let t127 = fma(
-        -t122 * t124,
-        t124,
-        fma(-t116 * t119, t119, fma(-t109 * t113, t113, p.i4yy + p.i5zz + p.i6zz + t40)),
+    let t10_f = fma(
+        -t133 * t136,
+        t136,
+        fma(-t127 * t131, t131, fma(-t120 * t125, t125, t9_f)),
     );
-    let t128 = 1.0 / t127;
-    let t129 = t128
+    let t142 = fma(-t138 * t140, t140, t10_f);
+    let t143 = 1.0 / t142;
+    let t144 = t143
         * fma(
-            -t122 * t124,
-            t125,
-            fma(-t116 * t119, t120, fma(-t109 * t113, t114, t7 * t8 * t9 * t47)),
+            -t138 * t140,
+            t141,
+            fma(-t133 * t136, t137, fma(-t127 * t131, t132, -t120 * t125 * t126)),
         );
-    let t130 = t128
-        * fma(
-            -t122 * t124,
-            t126,
-            fma(-t116 * t119, t121, fma(-t109 * t113, t115, p.i6zz * t6)),
-        );
-    let t3_f = fma(
-        -t122 * t125,
-        t125,
-        fma(-t116 * t120, t120, fma(-t109 * t114, t114, p.i5yy + t31 + t34 + t101)),
+    let t145 = q1 - x_ref[0];
+    let t146 = q2 - x_ref[1];
+    let t147 = q3 - x_ref[2];
+    let t148 = q4 - x_ref[3];
+    let t149 = q5 - x_ref[4];
+    let t150 = q6 - x_ref[5];
+    let t151 = dq1 - x_ref[6];
+    let t152 = dq2 - x_ref[7];
+    let t153 = dq3 - x_ref[8];
+    let t154 = dq4 - x_ref[9];
+    let t155 = dq5 - x_ref[10];
+    let t156 = dq6 - x_ref[11];
+    let t11_f = fma(s4_7, t148, fma(s3_7, t147, fma(s2_7, t146, s1_7 * t145)));
+    let t12_f = fma(s7_7, t151, fma(s6_7, t150, fma(s5_7, t149, t11_f)));
+    let t13_f = fma(s7_10, t154, fma(s7_9, t153, fma(s7_8, t152, t12_f)));
+    let t157 = fma(s7_12, t156, fma(s7_11, t155, t13_f));
+    let t14_f = fma(s4_8, t148, fma(s3_8, t147, fma(s2_8, t146, s1_8 * t145)));
+    let t15_f = fma(s7_8, t151, fma(s6_8, t150, fma(s5_8, t149, t14_f)));
+    let t16_f = fma(s8_10, t154, fma(s8_9, t153, fma(s8_8, t152, t15_f)));
+    let t158 = fma(-t122, t157, fma(s8_12, t156, fma(s8_11, t155, t16_f)));
+    let t17_f = fma(s4_9, t148, fma(s3_9, t147, fma(s2_9, t146, s1_9 * t145)));
+    let t18_f = fma(s7_9, t151, fma(s6_9, t150, fma(s5_9, t149, t17_f)));
+    let t19_f = fma(s9_10, t154, fma(s9_9, t153, fma(s8_9, t152, t18_f)));
+    let t20_f = fma(-t123, t157, fma(s9_12, t156, fma(s9_11, t155, t19_f)));
+    let t159 = fma(-t129, t158, t20_f);
+    let t21_f = fma(s4_10, t148, fma(s3_10, t147, fma(s2_10, t146, s1_10 * t145)));
+    let t22_f = fma(s7_10, t151, fma(s6_10, t150, fma(s5_10, t149, t21_f)));
+    let t23_f = fma(s10_10, t154, fma(s9_10, t153, fma(s8_10, t152, t22_f)));
+    let t24_f = fma(-t124, t157, fma(s10_12, t156, fma(s10_11, t155, t23_f)));
+    let t160 = fma(-t135, t159, fma(-t130, t158, t24_f));
+    let t25_f = fma(s4_11, t148, fma(s3_11, t147, fma(s2_11, t146, s1_11 * t145)));
+    let t26_f = fma(s7_11, t151, fma(s6_11, t150, fma(s5_11, t149, t25_f)));
+    let t27_f = fma(s10_11, t154, fma(s9_11, t153, fma(s8_11, t152, t26_f)));
+    let t28_f = fma(-t125, t157, fma(s11_12, t156, fma(s11_11, t155, t27_f)));
+    let t161 = fma(-t140, t160, fma(-t136, t159, fma(-t131, t158, t28_f)));
+    let t29_f = fma(
+        -t133 * t137,
+        t137,
+        fma(-t127 * t132, t132, fma(-t120 * t126, t126, p.i6zz)),
     );
-    let t131 = fma(-t127 * t129, t129, t3_f);
-    let t132 = 1.0 / t131;
-    let t133 = t132
-        * fma(
-            -t127 * t129,
-            t130,
-            fma(-t122 * t125, t126, fma(-t116 * t120, t121, -t109 * t114 * t115)),
-        );
-    let t134 = q1 - x_ref[0];
-    let t135 = q2 - x_ref[1];
-    let t136 = q3 - x_ref[2];
-    let t137 = q4 - x_ref[3];
-    let t138 = q5 - x_ref[4];
-    let t139 = q6 - x_ref[5];
-    let t140 = dq1 - x_ref[6];
-    let t141 = dq2 - x_ref[7];
-    let t142 = dq3 - x_ref[8];
-    let t143 = dq4 - x_ref[9];
-    let t144 = dq5 - x_ref[10];
-    let t145 = dq6 - x_ref[11];
-    let t4_f = fma(s4_7, t137, fma(s3_7, t136, fma(s2_7, t135, s1_7 * t134)));
-    let t5_f = fma(s7_7, t140, fma(s6_7, t139, fma(s5_7, t138, t4_f)));
-    let t6_f = fma(s7_10, t143, fma(s7_9, t142, fma(s7_8, t141, t5_f)));
-    let t146 = fma(s7_12, t145, fma(s7_11, t144, t6_f));
-    let t7_f = fma(s4_8, t137, fma(s3_8, t136, fma(s2_8, t135, s1_8 * t134)));
-    let t8_f = fma(s7_8, t140, fma(s6_8, t139, fma(s5_8, t138, t7_f)));
-    let t9_f = fma(s8_10, t143, fma(s8_9, t142, fma(s8_8, t141, t8_f)));
-    let t147 = fma(-t111, t146, fma(s8_12, t145, fma(s8_11, t144, t9_f)));
-    let t10_f = fma(s4_9, t137, fma(s3_9, t136, fma(s2_9, t135, s1_9 * t134)));
-    let t11_f = fma(s7_9, t140, fma(s6_9, t139, fma(s5_9, t138, t10_f)));
-    let t12_f = fma(s9_10, t143, fma(s9_9, t142, fma(s8_9, t141, t11_f)));
-    let t13_f = fma(-t112, t146, fma(s9_12, t145, fma(s9_11, t144, t12_f)));
-    let t148 = fma(-t118, t147, t13_f);
-    let t14_f = fma(s4_10, t137, fma(s3_10, t136, fma(s2_10, t135, s1_10 * t134)));
-    let t15_f = fma(s7_10, t140, fma(s6_10, t139, fma(s5_10, t138, t14_f)));
-    let t16_f = fma(s10_10, t143, fma(s9_10, t142, fma(s8_10, t141, t15_f)));
-    let t17_f = fma(-t113, t146, fma(s10_12, t145, fma(s10_11, t144, t16_f)));
-    let t149 = fma(-t124, t148, fma(-t119, t147, t17_f));
-    let t18_f = fma(s4_11, t137, fma(s3_11, t136, fma(s2_11, t135, s1_11 * t134)));
-    let t19_f = fma(s7_11, t140, fma(s6_11, t139, fma(s5_11, t138, t18_f)));
-    let t20_f = fma(s10_11, t143, fma(s9_11, t142, fma(s8_11, t141, t19_f)));
-    let t21_f = fma(-t114, t146, fma(s11_12, t145, fma(s11_11, t144, t20_f)));
-    let t150 = fma(-t129, t149, fma(-t125, t148, fma(-t120, t147, t21_f)));
-    let t22_f = fma(
-        -t122 * t126,
-        t126,
-        fma(-t116 * t121, t121, fma(-t109 * t115, t115, p.i6zz)),
-    );
-    let t23_f = fma(s4_12, t137, fma(s3_12, t136, fma(s2_12, t135, s1_12 * t134)));
-    let t24_f = fma(s7_12, t140, fma(s6_12, t139, fma(s5_12, t138, t23_f)));
-    let t25_f = fma(s10_12, t143, fma(s9_12, t142, fma(s8_12, t141, t24_f)));
-    let t26_f = fma(-t115, t146, fma(s12_12, t145, fma(s11_12, t144, t25_f)));
-    let t27_f = fma(-t130, t149, fma(-t126, t148, fma(-t121, t147, t26_f)));
-    let t151 = (1.0 / fma(-t131 * t133, t133, fma(-t127 * t130, t130, t22_f)))
-        * fma(-t133, t150, t27_f);
-    let t152 = fma(-t133, t151, t132 * t150);
-    let t153 = fma(-t130, t151, fma(-t129, t152, t128 * t149));
-    let t154 = fma(-t126, t151, fma(-t125, t152, fma(-t124, t153, t123 * t148)));
-    let t28_f = fma(-t120, t152, fma(-t119, t153, fma(-t118, t154, t117 * t147)));
-    let t155 = fma(-t121, t151, t28_f);
-    let t29_f = fma(-t113, t153, fma(-t112, t154, fma(-t111, t155, t110 * t146)));
+    let t30_f = fma(s4_12, t148, fma(s3_12, t147, fma(s2_12, t146, s1_12 * t145)));
+    let t31_f = fma(s7_12, t151, fma(s6_12, t150, fma(s5_12, t149, t30_f)));
+    let t32_f = fma(s10_12, t154, fma(s9_12, t153, fma(s8_12, t152, t31_f)));
+    let t33_f = fma(-t126, t157, fma(s12_12, t156, fma(s11_12, t155, t32_f)));
+    let t34_f = fma(-t141, t160, fma(-t137, t159, fma(-t132, t158, t33_f)));
+    let t162 = (1.0 / fma(-t142 * t144, t144, fma(-t138 * t141, t141, t29_f)))
+        * fma(-t144, t161, t34_f);
+    let t163 = fma(-t144, t162, t143 * t161);
+    let t164 = fma(-t141, t162, fma(-t140, t163, t139 * t160));
+    let t165 = fma(-t137, t162, fma(-t136, t163, fma(-t135, t164, t134 * t159)));
+    let t35_f = fma(-t131, t163, fma(-t130, t164, fma(-t129, t165, t128 * t158)));
+    let t166 = fma(-t132, t162, t35_f);
+    let t36_f = fma(-t124, t164, fma(-t123, t165, fma(-t122, t166, t121 * t157)));
     [
-        -(1.0 / p.r_weight[0]) * fma(-t115, t151, fma(-t114, t152, t29_f)),
+        -(1.0 / p.r_weight[0]) * fma(-t126, t162, fma(-t125, t163, t36_f)),
         fma(
             -1.0 / p.r_weight[1],
-            t155,
-            p.g * fma(t1, t87 - t88 + t99, t0 * (t81 + t90 + t91 + t105)),
+            t166,
+            p.g
+                * fma(
+                    t1,
+                    fma(-p.m2, p.r2y, t49) + t51,
+                    t0
+                        * (fma(
+                            p.a2,
+                            p.m2 + p.m3 + p.m4 + p.m5 + p.m6,
+                            fma(p.m2, p.r2x, t50),
+                        ) + t52),
+                ),
         ),
-        fma(-1.0 / p.r_weight[2], t154, p.g * fma(t0, t108, t1 * t100)),
-        fma(-1.0 / p.r_weight[3], t153, p.g * p.m6 * p.r6z * t5 * t7 * t12),
-        fma(-1.0 / p.r_weight[4], t152, p.g * p.m6 * p.r6z * t104),
-        -(1.0 / p.r_weight[5]) * t151,
+        fma(-1.0 / p.r_weight[2], t165, p.g * fma(t0, t50 + t52, t1 * (t49 + t51))),
+        fma(
+            -1.0 / p.r_weight[3],
+            t164,
+            p.g * p.m6 * p.r6z * t5 * t7 * fma(t1, t2, t0 * t3),
+        ),
+        fma(
+            -1.0 / p.r_weight[4],
+            t163,
+            p.g * p.m6 * p.r6z
+                * fma(t1, fma(-t2 * t4, t6, t3 * t7), t0 * fma(-t2, t7, -t3 * t4 * t6)),
+        ),
+        -(1.0 / p.r_weight[5]) * t162,
     ]
 }
 /// Q and R of the parameters as full symmetric matrices (a full weight's upper triangle mirrored).

@@ -166,282 +166,218 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let q5 = q[4];
     let q6 = q[5];
     let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = t2 * t5;
-    let t11 = t3 * t4;
-    let t12 = -t10 - t11;
-    let t13 = t2 * t4;
-    let t14 = t3 * t5;
-    let t15 = t14 - t13;
-    let t16 = p.o2y + p.o3y + p.o5y;
-    let t17 = t5 * t6 * t8;
-    let t18 = t4 * t9;
-    let t19 = -t17 - t18;
-    let t20 = t4 * t6 * t8;
-    let t21 = t5 * t9;
-    let t22 = t21 - t20;
-    let t23 = p.m2 * p.c2z * p.c2z;
-    let t24 = p.o3z * t2;
-    let t25 = p.m3 * p.c3z * p.c3z;
-    let t26 = p.o4z * t5;
-    let t27 = p.i6yy * t6;
-    let t28 = p.i6xx * t9 * t9;
-    let t29 = p.o6z * p.o6z * p.m6;
-    let t30 = t9 * t9;
-    let t31 = p.i6zz * t9 * t9;
-    let t32 = 1.0 - t30;
-    let t33 = fma(p.i6xx, t32, p.i5xx - p.i5yy - p.i6yy + t31);
-    let t34 = t7 * t7 * t33;
-    let t35 = fma(2.0, t30, -1.0);
-    let t36 = p.i6xx * t35;
-    let t37 = fma(-2.0, t30, 1.0);
-    let t38 = p.i6zz * t37;
-    let t39 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t29 + t34 + t36 + t38;
-    let t40 = t5 * t39;
-    let t41 = p.i6zz - p.i6xx;
-    let t42 = t4 * t6 * t8 * t9 * t41;
-    let t43 = p.o4z * p.o6z * p.m6;
-    let t44 = fma(2.0, t42, t40) + t43;
-    let t45 = p.i6xx - p.i6zz;
-    let t46 = fma(2.0 * t5 * t6 * t8 * t9, t45, t4 * t39);
-    let t47 = fma(p.i6xx, t30 - 1.0, p.i5yy - p.i5xx + p.i6yy - t31);
-    let t48 = t7 * t7 * t47;
-    let t49 = p.i6xx * t37;
-    let t50 = p.i6zz * t35;
-    let t51 = p.i4xx - p.i4zz + p.i5xx - p.i5zz + t29 + t48 + t49 + t50;
-    let t52 = t5 * t51;
-    let t53 = t4 * t6 * t8 * t9 * t45;
-    let t54 = -p.m4 - p.m5 - p.m6;
-    let t55 = p.o4z * p.o4z * t54;
-    let t56 = p.m3 * p.c3z;
-    let t57 = fma(p.o4z, t54, -t56);
-    let t58 = p.o4z * p.o6z * p.m6 * t4;
-    let t59 = fma(t6 * t8 * t9, t41, t58);
-    let t60 = p.m4 + p.m5 + p.m6;
-    let t61 = p.o4z * t60;
-    let t62 = p.o4z * p.o4z * t60;
-    let t63 = p.o3z * p.o6z * p.m6 * t4;
-    let t64 = p.o6z * p.m6 * (-p.o4z - t24);
-    let t65 = t5 * t5;
-    let t66 = p.m3 + p.m4 + p.m5 + p.m6;
-    let t67 = p.o3y * t66;
-    let t68 = p.m5 + p.m6;
-    let t69 = p.o5y * t68;
-    let t70 = p.o3z * t66;
-    let t71 = p.i6zz * t32;
-    let t72 = -p.o2y - p.o3y - p.o5y;
+    let t1 = q3.cos();
+    let t2 = q3.sin();
+    let t3 = q4.cos();
+    let t4 = q4.sin();
+    let t5 = q5.cos();
+    let t6 = q5.sin();
+    let t7 = q6.cos();
+    let t8 = q6.sin();
+    let t9 = p.i6yy * t5;
+    let t10 = -q2.sin();
+    let t11 = t0;
+    let t12 = -t0;
+    let t13 = t1 * t10;
+    let t14 = t2 * t10;
+    let t15 = fma(-t2, t11, t13);
+    let t16 = fma(t1, t11, t14);
+    let t17 = p.o3z * t11;
+    let t18 = p.o2y + p.o3y;
+    let t19 = fma(t1, t12, -t14);
+    let t20 = fma(t2, t12, t13);
+    let t21 = p.o3z * t10;
+    let t22 = fma(-t3, t16, -t4 * t15);
+    let t23 = fma(-t4, t16, t3 * t15);
+    let t24 = fma(p.o4z, t16, t17);
+    let t25 = fma(-t3, t20, -t4 * t19);
+    let t26 = fma(-t4, t20, t3 * t19);
+    let t27 = fma(p.o4z, t20, t21);
+    let t28 = t5 * t22;
+    let t29 = -t6 * t22;
+    let t30 = t6;
+    let t31 = t5;
+    let t32 = p.o5y + t18;
+    let t33 = t5 * t25;
+    let t34 = -t6 * t25;
+    let t35 = fma(-t8, t23, t7 * t28);
+    let t36 = fma(t7, t23, t8 * t28);
+    let t37 = fma(p.o6z, t23, t24);
+    let t38 = t7 * t30;
+    let t39 = t8 * t30;
+    let t40 = fma(-t8, t26, t7 * t33);
+    let t41 = fma(t7, t26, t8 * t33);
+    let t42 = fma(p.o6z, t26, t27);
+    let t43 = p.c2z * t11;
+    let t44 = p.c2z * t10;
+    let t45 = p.o2y * p.m2;
+    let t46 = p.m2 * fma(t44, t44, fma(p.o2y, p.o2y, t43 * t43));
+    let t47 = -t21;
+    let t48 = fma(p.c3z, t16, t17);
+    let t49 = fma(p.c3z, t20, t21);
+    let t50 = p.m3 * t18;
+    let t51 = p.m3 * t49;
+    let t52 = t18 * t18;
+    let t53 = p.m3 * fma(t49, t49, fma(t48, t48, t52));
+    let t54 = -t27;
+    let t55 = p.m4 * t18;
+    let t56 = p.m4 * t27;
+    let t57 = t24 * t24;
+    let t58 = t27 * t27;
+    let t59 = p.m4 * (t52 + t57 + t58);
+    let t60 = t26 * t32;
+    let t61 = -t23 * t32;
+    let t62 = p.m5 * t24;
+    let t63 = p.m5 * t32;
+    let t64 = p.m5 * t27;
+    let t65 = t32 * t32;
+    let t66 = p.m5 * (t57 + t58 + t65);
+    let t67 = fma(-t31, t42, t32 * t34);
+    let t68 = p.m6 * t37;
+    let t69 = p.m6 * t32;
+    let t70 = p.m6 * t42;
+    let t71 = p.m6 * fma(t42, t42, fma(t37, t37, t65));
+    let t72 = fma(
+        -t32,
+        t68,
+        fma(p.i6zz * t36, t39, fma(p.i6yy * t29, t31, p.i6xx * t35 * t38)),
+    );
     let t73 = fma(
-        p.m3 * p.c3z,
-        p.o2y + p.o3y,
-        fma(
-            p.o6z * p.m6 * t5,
-            t72,
-            fma(
-                t7,
-                fma(t5 * t8 * t9, t41, t4 * t6 * t33),
-                p.o4z * fma(p.o3y, t60, fma(p.o2y, t60, t69)),
-            ),
-        ),
+        -t42,
+        t68,
+        fma(p.i6zz * t36, t41, fma(p.i6yy * t29, t34, p.i6xx * t35 * t40)),
     );
-    let t74 = t2 * t73;
-    let t75 = t3
-        * fma(p.o6z * p.m6 * t4, t72, t7 * fma(t4 * t8 * t9, t41, t5 * t6 * t47));
-    let t76 = t0
-        * fma(
-            t2,
-            fma(p.o6z * p.m6 * t4, t16, t7 * fma(t4 * t8 * t9, t45, t5 * t6 * t33)),
-            t3 * t73,
-        );
-    let t77 = fma(
-        t1,
-        fma(p.o2y * p.m2, p.c2z, fma(p.o3z, fma(p.o2y, t66, t67 + t69), t74 + t75)),
-        t76,
+    let t74 = fma(
+        -t32,
+        t69,
+        fma(p.i6zz * t39, t39, fma(p.i6yy * t31, t31, p.i6xx * t38 * t38)) + t71,
     );
-    let t78 = fma(t1, t74 + t75, t76);
-    let t79 = fma(t1, t10 + t11, t0 * t15);
-    let t80 = p.i6zz * t79;
-    let t81 = fma(
-        p.o6z * p.m6,
-        fma(t1, fma(t3 * t4, t72, t2 * t5 * t72), t0 * fma(t3 * t5, t72, t2 * t4 * t16)),
-        t7
-            * fma(
-                t8 * t9,
-                fma(p.i6xx, fma(t0, t13 - t14, t1 * t12), t80),
-                t6
-                    * fma(
-                        t1,
-                        fma(t3 * t5, t47, t2 * t4 * t33),
-                        t0 * fma(t3 * t4, t33, t2 * t5 * t33),
-                    ),
-            ),
+    let t75 = fma(
+        -t42,
+        t69,
+        fma(p.i6zz * t39, t41, fma(p.i6yy * t31, t34, p.i6xx * t38 * t40)),
     );
-    let t82 = t17 + t18;
-    let t83 = t20 - t21;
-    let t84 = fma(
-        p.i5zz,
-        t79,
-        fma(
-            t9,
-            fma(
-                p.i6zz,
-                fma(t1, fma(t2, t83, t3 * t19), t0 * fma(t3, t83, t2 * t82)),
-                p.i6xx * fma(t1, fma(t3, t82, t2 * t22), t0 * fma(t3, t22, t2 * t19)),
-            ),
-            t80,
-        ),
+    let t76 = fma(
+        -t42,
+        t70,
+        fma(p.i6zz * t41, t41, fma(p.i6yy * t34, t34, p.i6xx * t40 * t40)) + t71,
     );
-    let t85 = p.i6yy * t7 * fma(t1, t15, t0 * t12);
-    let t86 = p.o6z * p.m6 * t5;
-    let t87 = p.o4z * fma(-2.0, t86, t61);
-    let t88 = fma(
-        p.o3z,
-        fma(p.m3 * p.c3z, t2, p.o6z * p.m6 * t12),
-        fma(
-            p.o4z,
-            fma(p.o3z * t2, t60, fma(-2.0, t86, t61)),
-            p.i3yy + p.i4yy + p.i5yy + p.i6yy + t25 + t29 + t34,
-        ),
-    );
-    let t89 = fma(
-        p.o6z * p.m6,
-        fma(p.o3z, t12, p.o6z - t26),
-        p.i4yy + p.i5yy + p.i6yy + t34,
-    );
-    let t90 = t7 * t8 * t9 * t41;
-    let t91 = fma(p.o6z * p.m6, p.o6z - t26, p.i4yy + p.i5yy + p.i6yy + t34);
-    let t0_f = fma(
-        t5,
-        fma(2.0, t64, fma(2.0, t53, t52)),
-        fma(
-            t3,
-            fma(
-                2.0 * t2,
-                fma(
-                    t5,
-                    fma(2.0 * t5 * t6 * t8 * t9, t41, t4 * t51),
-                    fma(t6 * t8 * t9, t45, -t58),
-                ),
-                fma(
-                    -2.0,
-                    t63,
-                    t3
-                        * fma(
-                            2.0 * t5,
-                            t44,
-                            p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t25
-                                + t29 + t48 + t49 + t50 + t55,
-                        ),
-                ),
-            ),
-            fma(
-                t1,
-                fma(
-                    2.0 * t0,
-                    fma(
-                        t6 * t8 * t9,
-                        fma(p.i6zz, fma(2.0, t65, -1.0), p.i6xx * fma(-2.0, t65, 1.0)),
-                        t4 * (t52 + t64),
-                    ),
-                    fma(
-                        t1,
-                        fma(
-                            p.o3z,
-                            fma(2.0 * t2, t57, p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6)),
-                            fma(
-                                2.0 * t5,
-                                fma(p.o6z * p.m6, p.o4z + t24, fma(2.0, t42, t40)),
-                                p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx
-                                    - p.i5zz - t23 - t25 + t29 + t48 + t49 + t50 + t55,
-                            ),
-                        ),
-                        2.0 * t3
-                            * fma(
-                                t1,
-                                fma(
-                                    2.0 * t2,
-                                    t59,
-                                    t3
-                                        * (p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t25
-                                            - t29 + t34 + t36 + t38 + t62),
-                                ) + t63,
-                                fma(
-                                    t0,
-                                    fma(
-                                        2.0 * t3,
-                                        t59,
-                                        fma(
-                                            p.o3z,
-                                            t57,
-                                            t2
-                                                * (p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t25
-                                                    + t29 + t48 + t49 + t50 + t55),
-                                        ),
-                                    ),
-                                    t5
-                                        * fma(
-                                            2.0 * t1,
-                                            fma(t2, t46, t3 * fma(2.0, t53, t52 - t43)),
-                                            t0
-                                                * fma(
-                                                    p.o3z * p.o6z,
-                                                    p.m6,
-                                                    fma(2.0 * t3, t46, 2.0 * t2 * t44),
-                                                ),
-                                        ),
-                                ),
-                            ),
-                    ),
-                ),
-                p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t23 + t25 + t28 + t62,
-            ),
-        ),
-    );
+    let t0_f = fma(t67, t70, fma(t34, t75, fma(t31, t74, t29 * t72)));
+    let t77 = fma(-fma(-t29, t32, t31 * t37), t68, t0_f);
     let t1_f = fma(
-        p.o3y,
-        fma(2.0, t69, t67),
+        fma(-t34, t37, t29 * t42),
+        t68,
+        fma(t34, t76, fma(t31, t75, t29 * t73)),
+    );
+    let t78 = fma(-t67, t69, t1_f);
+    let t79 = p.m5 + p.m6;
+    let t80 = t62 + t68;
+    let t81 = t63 + t69;
+    let t82 = t64 + t70;
+    let t83 = fma(-t27, t63, fma(p.i5yy * t31, t34, p.i5xx * t30 * t33)) + t75;
+    let t84 = fma(
+        -t27,
+        t64,
+        fma(p.i5zz * t26, t26, fma(p.i5yy * t34, t34, p.i5xx * t33 * t33)) + t66,
+    ) + t76;
+    let t85 = fma(
+        -t61,
+        t80,
         fma(
-            p.o3z,
-            fma(2.0 * t2, t56 + t61, t70),
+            t60,
+            t82,
             fma(
-                p.o2y,
-                fma(2.0, t69, fma(2.0, t67, p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6))),
-                t0_f,
+                t26,
+                t83,
+                t23 * (fma(-t32, t62, fma(p.i5yy * t29, t31, p.i5xx * t28 * t30)) + t72),
             ),
         ),
     );
-    [
-        [fma(p.o5y * p.o5y, t68, t1_f) + t71, t77, t78, t81, t84, t85],
-        [
-            t77,
+    let t86 = fma(
+        -t60,
+        t81,
+        fma(
+            fma(-t24, t26, t23 * t27),
+            t80,
             fma(
-                p.o3z,
-                fma(-2.0 * p.o6z * p.m6 * t3, t4, fma(2.0 * t2, t56 + t61 - t86, t70)),
-                p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t23 + t25 + t29 + t34,
-            ) + t87,
-            t88,
-            t89,
-            t90,
-            t27,
-        ],
+                t26,
+                t84,
+                t23
+                    * (fma(
+                        -t27,
+                        t62,
+                        fma(
+                            p.i5zz * t23,
+                            t26,
+                            fma(p.i5yy * t29, t34, p.i5xx * t28 * t33),
+                        ),
+                    ) + t73),
+            ),
+        ),
+    );
+    let t87 = fma(-t26, t81, t60 * t79);
+    let t88 = fma(t23, t81, t61 * t79);
+    let t89 = p.m4 + t79;
+    let t90 = fma(p.m4, t24, t80);
+    let t91 = t55 + t81;
+    let t92 = t56 + t82;
+    let t93 = fma(-t18, t55, p.i4yy + t59)
+        + (fma(-t32, t63, fma(p.i5yy * t31, t31, p.i5xx * t30 * t30) + t66) + t74);
+    let t94 = -t27 * t55 + t83;
+    let t95 = fma(-t24, t90, fma(t54, t92, t93));
+    let t96 = fma(-t54, t91, t94);
+    let t97 = fma(t54, t89, t92);
+    let t98 = fma(t24, t89, -t90);
+    let t99 = p.m3 + t89;
+    let t100 = fma(p.m3, t48, t90);
+    let t101 = t51 + t92;
+    let t102 = fma(-t18, t50, p.i3yy + t53) + t93;
+    let t103 = -t49 * t50 + t94;
+    let t104 = fma(-t17, t100, fma(t47, t101, t102));
+    let t105 = fma(-t47, t50 + t91, t103);
+    let t106 = -t44 * t45 + t103;
+    let t107 = fma(t17, t98, fma(t47, t97, t95));
+    let t108 = fma(t17, t88, fma(t47, t87, t85));
+    let t109 = fma(t24, t88, fma(t54, t87, t85));
+    [
         [
+            p.i1zz
+                + (fma(
+                    -t44,
+                    p.m2 * t44,
+                    fma(p.i2zz * t10, t10, p.i2xx * t12 * t12) + t46,
+                )
+                    + (fma(-t49, t51, fma(p.i3zz * t20, t20, p.i3xx * t19 * t19) + t53)
+                        + (fma(
+                            -t27,
+                            t56,
+                            fma(p.i4zz * t26, t26, p.i4xx * t25 * t25) + t59,
+                        ) + t84))),
+            t106,
+            t105,
+            t96,
+            t86,
             t78,
-            t88,
-            p.i3yy + p.i4yy + p.i5yy + p.i6yy + t25 + t29 + t34 + t87,
-            t91,
-            t90,
-            t27,
         ],
-        [t81, t89, t91, p.i4yy + p.i5yy + p.i6yy + t29 + t34, t90, t27],
-        [t84, t90, t90, t90, p.i5zz + t28 + t71, 0.0],
-        [t85, t27, t27, t27, 0.0, p.i6yy],
+        [t106, fma(-p.o2y, t45, p.i2yy + t46) + t102, t104, t95, t85, t77],
+        [
+            t105,
+            t104,
+            fma(t17, fma(t17, t99, -t100), fma(t47, fma(t47, t99, t101), t104)),
+            t107,
+            t108,
+            t9,
+        ],
+        [t96, t95, t107, fma(t24, t98, fma(t54, t97, t95)), t109, t9],
+        [
+            t86,
+            t85,
+            t108,
+            t109,
+            fma(p.i6zz, fma(-t8, t8, 1.0), fma(p.i6xx * t8, t8, p.i5zz)),
+            0.0,
+        ],
+        [t78, t77, t9, t9, 0.0, p.i6yy],
     ]
 }
 /// C(q, q̇) of eq. 1, derived from M by the Christoffel symbols of the first kind, C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ (Ṁ − 2C skew-symmetric, Property 2).
@@ -462,688 +398,490 @@ pub fn coriolis_matrix(
     let dq5 = dq[4];
     let dq6 = dq[5];
     let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = t2 * t5;
-    let t11 = t3 * t4;
-    let t12 = -t10 - t11;
-    let t13 = t2 * t4;
-    let t14 = t3 * t5;
-    let t15 = t13 - t14;
-    let t16 = t14 - t13;
-    let t17 = t1 * t12;
-    let t18 = t0 * t16;
-    let t19 = t1 * t15;
-    let t20 = t0 * t12;
-    let t21 = t1 * t16;
-    let t22 = p.o2y + p.o3y + p.o5y;
-    let t23 = t5 * t6 * t8;
-    let t24 = t4 * t9;
-    let t25 = -t23 - t24;
-    let t26 = t5 * t6 * t9;
-    let t27 = t4 * t8;
-    let t28 = t27 - t26;
-    let t29 = t4 * t6 * t8;
-    let t30 = t5 * t9;
-    let t31 = t30 - t29;
-    let t32 = t4 * t6 * t9;
-    let t33 = t5 * t8;
-    let t34 = -t32 - t33;
-    let t35 = t2 * t25;
-    let t36 = t3 * t31;
-    let t37 = t35 + t36;
-    let t38 = t3 * t25;
-    let t39 = t2 * t31;
-    let t40 = p.o3z * t2;
-    let t41 = p.m3 * p.c3z * p.c3z;
-    let t42 = p.o6z * p.o6z * p.m6;
-    let t43 = t9 * t9;
-    let t44 = p.i6zz * t9 * t9;
-    let t45 = fma(p.i6xx, 1.0 - t43, p.i5xx - p.i5yy - p.i6yy + t44);
-    let t46 = t7 * t7 * t45;
-    let t47 = fma(2.0, t43, -1.0);
-    let t48 = p.i6xx * t47;
-    let t49 = fma(-2.0, t43, 1.0);
-    let t50 = p.i6zz * t49;
-    let t51 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t42 + t46 + t48 + t50;
-    let t52 = t5 * t51;
-    let t53 = p.i6zz - p.i6xx;
-    let t54 = t4 * t6 * t8 * t9 * t53;
-    let t55 = p.o4z * p.o6z * p.m6;
-    let t56 = fma(2.0, t54, t52) + t55;
-    let t57 = t4 * t51;
-    let t58 = p.i6xx - p.i6zz;
-    let t59 = t5 * t6 * t8 * t9 * t58;
-    let t60 = fma(2.0, t59, t57);
-    let t61 = t3 * t60;
-    let t62 = fma(p.o3z * p.o6z, p.m6, fma(2.0, t61, 2.0 * t2 * t56));
-    let t63 = fma(p.i6xx, t43 - 1.0, p.i5yy - p.i5xx + p.i6yy - t44);
-    let t64 = t7 * t7 * t63;
-    let t65 = p.i6xx * t49;
-    let t66 = p.i6zz * t47;
-    let t67 = p.i4xx - p.i4zz + p.i5xx - p.i5zz + t42 + t64 + t65 + t66;
-    let t68 = t5 * t67;
-    let t69 = t4 * t6 * t8 * t9 * t58;
-    let t70 = fma(2.0, t69, t68 - t55);
-    let t71 = t2 * t60;
-    let t72 = fma(t3, t70, t71);
-    let t73 = fma(2.0 * t1, t72, t0 * t62);
-    let t74 = -p.m4 - p.m5 - p.m6;
-    let t75 = p.o4z * p.o4z * t74;
-    let t76 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t41 + t42 + t64 + t65
-        + t66 + t75;
-    let t77 = p.m3 * p.c3z;
-    let t78 = fma(p.o4z, t74, -t77);
-    let t79 = p.o4z * p.o6z * p.m6 * t4;
-    let t80 = fma(t6 * t8 * t9, t53, t79);
-    let t81 = t3 * t80;
-    let t82 = fma(2.0, t81, fma(p.o3z, t78, t2 * t76));
-    let t83 = p.m4 + p.m5 + p.m6;
-    let t84 = p.o4z * t83;
-    let t85 = fma(
-        p.o4z * p.o4z,
-        t83,
-        p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t41 - t42 + t46 + t48 + t50,
+    let t1 = q3.cos();
+    let t2 = q3.sin();
+    let t3 = q4.cos();
+    let t4 = q4.sin();
+    let t5 = q5.cos();
+    let t6 = q5.sin();
+    let t7 = q6.cos();
+    let t8 = q6.sin();
+    let t9 = -q2.sin();
+    let t10 = t0;
+    let t11 = -t0;
+    let t12 = t1 * t9;
+    let t13 = t2 * t9;
+    let t14 = fma(-t2, t10, t12);
+    let t15 = fma(t1, t10, t13);
+    let t16 = p.o3z * t10;
+    let t17 = p.o2y + p.o3y;
+    let t18 = fma(t1, t11, -t13);
+    let t19 = fma(t2, t11, t12);
+    let t20 = p.o3z * t9;
+    let t21 = fma(-t3, t15, -t4 * t14);
+    let t22 = fma(-t4, t15, t3 * t14);
+    let t23 = fma(p.o4z, t15, t16);
+    let t24 = fma(-t3, t19, -t4 * t18);
+    let t25 = fma(-t4, t19, t3 * t18);
+    let t26 = fma(p.o4z, t19, t20);
+    let t27 = t5 * t21;
+    let t28 = -t6 * t21;
+    let t29 = t6;
+    let t30 = t5;
+    let t31 = p.o5y + t17;
+    let t32 = t5 * t24;
+    let t33 = -t6 * t24;
+    let t34 = fma(-t8, t22, t7 * t27);
+    let t35 = fma(t7, t22, t8 * t27);
+    let t36 = fma(p.o6z, t22, t23);
+    let t37 = t7 * t29;
+    let t38 = t8 * t29;
+    let t39 = fma(-t8, t25, t7 * t32);
+    let t40 = fma(t7, t25, t8 * t32);
+    let t41 = fma(p.o6z, t25, t26);
+    let t42 = -dq1;
+    let t43 = p.c2z * t10;
+    let t44 = p.c2z * t9;
+    let t45 = fma(p.i2zz * t9, t10, p.i2xx * t9 * t11);
+    let t46 = p.m2 * t43;
+    let t47 = -p.o2y * t46;
+    let t48 = fma(-t44, t46, t45);
+    let t49 = dq1 * t43;
+    let t50 = -dq2 * t43;
+    let t51 = p.m2 * t49;
+    let t52 = p.m2 * t50;
+    let t53 = p.m2 * fma(t44, t50, fma(p.o2y, t49, t43 * fma(-dq1, p.o2y, dq2 * t44)));
+    let t54 = -t20;
+    let t55 = dq2 + dq3;
+    let t56 = dq3 * t54;
+    let t57 = dq3 * t16;
+    let t58 = fma(t16, t55, -t57);
+    let t59 = dq1 * t54;
+    let t60 = fma(-t54, t55, t56);
+    let t61 = fma(p.c3z, t15, t16);
+    let t62 = fma(p.c3z, t19, t20);
+    let t63 = fma(p.i3zz * t15, t19, p.i3xx * t14 * t18);
+    let t64 = p.m3 * t61;
+    let t65 = p.m3 * t17;
+    let t66 = p.m3 * t62;
+    let t67 = -t17 * t64;
+    let t68 = fma(-t62, t64, t63);
+    let t69 = dq1 * t17;
+    let t70 = fma(t55, t62, t56) - t69;
+    let t71 = dq1 * t61;
+    let t72 = fma(-t55, t61, t57);
+    let t73 = p.m3 * t71;
+    let t74 = p.m3 * t72;
+    let t75 = p.m3 * fma(t62, t72, fma(t17, t71, t61 * t70));
+    let t76 = -t26;
+    let t77 = dq4 + t55;
+    let t78 = fma(dq4, t76, t56);
+    let t79 = fma(dq4, t23, t57);
+    let t80 = t23 * t77;
+    let t81 = t80 - t79;
+    let t82 = dq1 * t76;
+    let t83 = fma(-t76, t77, t78);
+    let t84 = fma(p.i4zz * t22, t25, p.i4xx * t21 * t24);
+    let t85 = p.m4 * t23;
+    let t86 = p.m4 * t17;
+    let t87 = p.m4 * t26;
+    let t88 = -t17 * t85;
+    let t89 = fma(-t26, t85, t84);
+    let t90 = t26 * t77;
+    let t91 = t78 - t69 + t90;
+    let t92 = dq1 * t23;
+    let t93 = t79 - t80;
+    let t94 = p.m4 * t92;
+    let t95 = p.m4 * t93;
+    let t96 = p.m4 * fma(t26, t93, fma(t17, t92, t23 * t91));
+    let t97 = t25 * t31;
+    let t98 = fma(-t23, t25, t22 * t26);
+    let t99 = -t22 * t31;
+    let t100 = dq5 * t22;
+    let t101 = fma(dq5, t25, dq1);
+    let t102 = fma(dq5, t97, t78);
+    let t103 = dq5 * t98;
+    let t104 = fma(dq5, t99, t79);
+    let t105 = t25 * t77;
+    let t106 = fma(-t25, t100, t22 * t101);
+    let t107 = -t22 * t77;
+    let t108 = fma(t25, t103, fma(-t98, t101, t77 * t99));
+    let t109 = fma(-t25, t102, fma(t22, t104, fma(-t99, t100, t97 * t101)));
+    let t110 = fma(-t22, t103, fma(-t77, t97, t98 * t100));
+    let t111 = fma(p.i5zz * t22, t22, fma(p.i5yy * t28, t28, p.i5xx * t27 * t27));
+    let t112 = fma(p.i5yy * t28, t30, p.i5xx * t27 * t29);
+    let t113 = fma(p.i5zz * t22, t25, fma(p.i5yy * t28, t33, p.i5xx * t27 * t32));
+    let t114 = fma(p.i5yy * t30, t30, p.i5xx * t29 * t29);
+    let t115 = fma(p.i5yy * t30, t33, p.i5xx * t29 * t32);
+    let t116 = fma(p.i5zz * t25, t25, fma(p.i5yy * t33, t33, p.i5xx * t32 * t32));
+    let t117 = p.m5 * t23;
+    let t118 = p.m5 * t31;
+    let t119 = p.m5 * t26;
+    let t120 = t31 * t31;
+    let t121 = p.m5 * (fma(t26, t26, t23 * t23) + t120);
+    let t122 = fma(-t23, t117, t111) + t121;
+    let t123 = fma(-t31, t117, t112);
+    let t124 = fma(-t26, t117, t113);
+    let t125 = fma(-t31, t118, t114 + t121);
+    let t126 = fma(-t26, t118, t115);
+    let t127 = fma(-t26, t119, t116 + t121);
+    let t128 = fma(-t31, t101, t90 + t102);
+    let t129 = fma(-t26, t100, fma(t23, t101, t103));
+    let t130 = fma(t31, t100, t104 - t80);
+    let t131 = t100 * t115;
+    let t132 = p.m5 * t128;
+    let t133 = p.m5 * t129;
+    let t134 = p.m5 * t130;
+    let t135 = p.m5 * fma(t26, t130, fma(t31, t129, t23 * t128));
+    let t136 = fma(-t30, t41, t31 * t33);
+    let t137 = fma(-t33, t36, t28 * t41);
+    let t138 = fma(-t28, t31, t30 * t36);
+    let t139 = fma(dq6, t28, t100);
+    let t140 = fma(dq6, t30, t77);
+    let t141 = fma(dq6, t33, t101);
+    let t142 = fma(dq6, t136, t102);
+    let t143 = fma(dq6, t137, t103);
+    let t144 = fma(dq6, t138, t104);
+    let t145 = fma(-t30, t141, t33 * t140);
+    let t146 = fma(-t33, t139, t28 * t141);
+    let t147 = fma(-t28, t140, t30 * t139);
+    let t148 = fma(-t30, t144, fma(t33, t143, fma(-t137, t141, t138 * t140)));
+    let t149 = fma(-t33, t142, fma(t28, t144, fma(-t138, t139, t136 * t141)));
+    let t150 = fma(-t28, t143, fma(t30, t142, fma(-t136, t140, t137 * t139)));
+    let t151 = fma(p.i6zz * t35, t35, fma(p.i6yy * t28, t28, p.i6xx * t34 * t34));
+    let t152 = fma(p.i6zz * t35, t38, fma(p.i6yy * t28, t30, p.i6xx * t34 * t37));
+    let t153 = fma(p.i6zz * t35, t40, fma(p.i6yy * t28, t33, p.i6xx * t34 * t39));
+    let t154 = fma(p.i6zz * t38, t38, fma(p.i6yy * t30, t30, p.i6xx * t37 * t37));
+    let t155 = fma(p.i6zz * t38, t40, fma(p.i6yy * t30, t33, p.i6xx * t37 * t39));
+    let t156 = fma(p.i6zz * t40, t40, fma(p.i6yy * t33, t33, p.i6xx * t39 * t39));
+    let t157 = p.m6 * t36;
+    let t158 = p.m6 * t31;
+    let t159 = p.m6 * t41;
+    let t160 = p.m6 * fma(t41, t41, fma(t36, t36, t120));
+    let t161 = fma(-t36, t157, t151) + t160;
+    let t162 = fma(-t31, t157, t152);
+    let t163 = fma(-t41, t157, t153);
+    let t164 = fma(-t31, t158, t154 + t160);
+    let t165 = fma(-t41, t158, t155);
+    let t166 = fma(-t41, t159, t156 + t160);
+    let t167 = fma(-t31, t141, fma(t41, t140, t142));
+    let t168 = fma(-t41, t139, fma(t36, t141, t143));
+    let t169 = fma(-t36, t140, fma(t31, t139, t144));
+    let t170 = t140 * t153;
+    let t171 = t141 * t152;
+    let t172 = t139 * t155;
+    let t173 = p.m6 * t167;
+    let t174 = p.m6 * t168;
+    let t175 = p.m6 * t169;
+    let t176 = p.m6 * fma(t41, t169, fma(t31, t168, t36 * t167));
+    let t0_f = fma(-t141, t154, fma(t140, t155, fma(-t139, t153, t141 * t151)));
+    let t177 = fma(-t36, t174, fma(-t31, t173, t0_f));
+    let t1_f = fma(-t141, t155, fma(t140, t156, fma(-t140, t151, t139 * t152)));
+    let t178 = fma(-t36, t175, fma(-t41, t173, t1_f));
+    let t179 = fma(-2.0 * t31, t174, fma(2.0, t176, fma(-2.0, t172, 2.0 * t171)));
+    let t2_f = fma(-t139, t156, fma(t141, t153, fma(-t140, t152, t139 * t154)));
+    let t180 = fma(-t31, t175, fma(-t41, t174, t2_f));
+    let t181 = fma(-2.0 * t41, t175, fma(2.0, t176, fma(-2.0, t170, 2.0 * t172)));
+    let t3_f = fma(t144, t158, fma(t141, t163, fma(t140, t162, t139 * t161)));
+    let t182 = fma(-t143, t159, t3_f);
+    let t4_f = fma(t142, t159, fma(t141, t165, fma(t140, t164, t139 * t162)));
+    let t183 = fma(-t144, t157, t4_f);
+    let t5_f = fma(t143, t157, fma(t141, t166, fma(t140, t165, t139 * t163)));
+    let t184 = fma(-t142, t158, t5_f);
+    let t185 = fma(t140, t159, fma(-t141, t158, p.m6 * t142));
+    let t186 = fma(t141, t157, fma(-t139, t159, p.m6 * t143));
+    let t187 = fma(t139, t158, fma(-t140, t157, p.m6 * t144));
+    let t6_f = fma(t138, t158, fma(t33, t163, fma(t30, t162, t28 * t161)));
+    let t188 = fma(-t137, t159, t6_f);
+    let t189 = fma(t30, t159, fma(-t33, t158, p.m6 * t136));
+    let t190 = fma(t33, t157, fma(-t28, t159, p.m6 * t137));
+    let t191 = fma(t28, t158, fma(-t30, t157, p.m6 * t138));
+    let t192 = t28 * fma(-2.0 * t36, t173, fma(2.0, t176, fma(-2.0, t171, 2.0 * t170)));
+    let t193 = t30 * t177;
+    let t194 = t33 * t178;
+    let t195 = t28 * t177;
+    let t196 = t30 * t179;
+    let t197 = t33 * t180;
+    let t198 = t28 * t178;
+    let t199 = t30 * t180;
+    let t200 = t33 * t181;
+    let t201 = t138 * t174;
+    let t202 = t137 * t175;
+    let t203 = t136 * t175;
+    let t204 = t138 * t173;
+    let t205 = t137 * t173;
+    let t206 = t136 * t174;
+    let t207 = t33 * t174;
+    let t208 = t30 * t175;
+    let t209 = t28 * t175;
+    let t210 = t33 * t173;
+    let t211 = t30 * t173;
+    let t212 = t28 * t174;
+    let t213 = t30 * t184;
+    let t214 = t33 * t183;
+    let t215 = t33 * t182;
+    let t216 = t28 * t184;
+    let t217 = t28 * t183;
+    let t218 = t30 * t182;
+    let t219 = t137 * t187;
+    let t220 = t138 * t186;
+    let t221 = t138 * t185;
+    let t222 = t136 * t187;
+    let t223 = t136 * t186;
+    let t224 = t137 * t185;
+    let t225 = t30 * t187;
+    let t226 = t33 * t186;
+    let t227 = t33 * t185;
+    let t228 = t28 * t187;
+    let t229 = t28 * t186;
+    let t230 = t30 * t185;
+    let t7_f = fma(t148, t159, fma(t147, t165, fma(t146, t164, t145 * t162)));
+    let t8_f = fma(0.5, t196, fma(0.5, t195, fma(-t150, t157, t7_f)));
+    let t9_f = fma(-0.5, t204, fma(0.5, t203, fma(0.5, t197, t8_f)));
+    let t10_f = fma(0.5, t221, fma(-0.5, t216, fma(0.5, t215, t9_f)));
+    let t231 = fma(-0.5, t222, t10_f);
+    let t11_f = fma(t149, t157, fma(t147, t166, fma(t146, t165, t145 * t163)));
+    let t12_f = fma(0.5, t199, fma(0.5, t198, fma(-t148, t158, t11_f)));
+    let t13_f = fma(-0.5, t206, fma(0.5, t205, fma(0.5, t200, t12_f)));
+    let t14_f = fma(0.5, t223, fma(-0.5, t218, fma(0.5, t217, t13_f)));
+    let t232 = fma(-0.5, t224, t14_f);
+    let t15_f = fma(-0.5, t207, fma(t146, t159, fma(-t147, t158, p.m6 * t148)));
+    let t233 = fma(-0.5, t226, fma(0.5, t225, fma(0.5, t208, t15_f)));
+    let t16_f = fma(-0.5, t211, fma(t145, t158, fma(-t146, t157, p.m6 * t150)));
+    let t234 = fma(-0.5, t230, fma(0.5, t229, fma(0.5, t212, t16_f)));
+    let t17_f = fma(0.5, t203, fma(0.5, t197, fma(0.5, t196, 0.5 * t195)));
+    let t18_f = fma(0.5, t216, fma(-0.5, t215, fma(-0.5, t204, t17_f)));
+    let t235 = fma(0.5, t222, fma(-0.5, t221, t18_f));
+    let t19_f = fma(0.5, t205, fma(0.5, t200, fma(0.5, t199, 0.5 * t198)));
+    let t20_f = fma(0.5, t218, fma(-0.5, t217, fma(-0.5, t206, t19_f)));
+    let t236 = fma(0.5, t224, fma(-0.5, t223, t20_f));
+    let t237 = fma(0.5, t226, fma(-0.5, t225, fma(-0.5, t207, 0.5 * t208)));
+    let t238 = fma(0.5, t230, fma(-0.5, t229, fma(-0.5, t211, 0.5 * t212)));
+    let t239 = p.m5 + p.m6;
+    let t240 = t117 + t157;
+    let t241 = t118 + t158;
+    let t242 = t119 + t159;
+    let t243 = t123 + t162;
+    let t244 = t124 + t163;
+    let t245 = t126 + t165;
+    let t246 = t132 + t173;
+    let t247 = t133 + t174;
+    let t248 = t134 + t175;
+    let t21_f = fma(-t100, t116, fma(t101, t113, fma(-t77, t112, t100 * t114)));
+    let t249 = fma(-t31, t134, fma(-t26, t133, t21_f)) + t180;
+    let t250 = fma(-2.0 * t26, t134, fma(2.0, t135, fma(-2.0 * t77, t113, 2.0 * t131)))
+        + t181;
+    let t22_f = fma(t104, t118, fma(t101, t124, fma(t77, t123, t100 * t122)));
+    let t251 = fma(-t103, t119, t22_f) + t182;
+    let t252 = fma(t77, t119, fma(-t101, t118, p.m5 * t102)) + t185;
+    let t253 = fma(t101, t117, fma(-t100, t119, p.m5 * t103)) + t186;
+    let t254 = fma(t100, t118, fma(-t77, t117, p.m5 * t104)) + t187;
+    let t255 = fma(-t25, t241, t97 * t239);
+    let t256 = fma(t25, t240, fma(-t22, t242, t98 * t239));
+    let t257 = fma(t22, t241, t99 * t239);
+    let t23_f = fma(-t101, t114, fma(t77, t115, fma(-t100, t113, t101 * t111)));
+    let t258 = t22 * (fma(-t23, t133, fma(-t31, t132, t23_f)) + t177);
+    let t259 = t25 * t249;
+    let t24_f = fma(-t101, t115, fma(t77, t116, fma(-t77, t111, t100 * t112)));
+    let t260 = t22 * (fma(-t23, t134, fma(-t26, t132, t24_f)) + t178);
+    let t261 = t25 * t250;
+    let t262 = t97 * t248;
+    let t263 = t99 * t246;
+    let t264 = t98 * t246;
+    let t265 = t97 * t247;
+    let t266 = t25 * t247;
+    let t267 = t22 * t247;
+    let t268 = t25 * t251;
+    let t25_f = fma(t103, t117, fma(t101, t127, fma(t77, t126, t100 * t124)));
+    let t269 = t22 * (fma(-t102, t118, t25_f) + t184);
+    let t26_f = fma(t102, t119, fma(t101, t126, fma(t77, t125, t100 * t123)));
+    let t270 = t22 * (fma(-t104, t117, t26_f) + t183);
+    let t271 = t99 * t252;
+    let t272 = t97 * t254;
+    let t273 = t97 * t253;
+    let t274 = t98 * t252;
+    let t275 = t25 * t253;
+    let t276 = t22 * t253;
+    let t27_f = fma(t108, t242, fma(t107, t245, fma(t106, t125 + t164, t105 * t243)));
+    let t28_f = fma(0.5, t259, fma(0.5, t258, fma(-t110, t240, t27_f)));
+    let t29_f = fma(0.5, t268, fma(-0.5, t263, fma(0.5, t262, t28_f)));
+    let t277 = fma(-0.5, t272, fma(0.5, t271, fma(-0.5, t269, t29_f)));
+    let t30_f = fma(-0.5, t266, fma(t106, t242, fma(-t107, t241, t108 * t239)));
+    let t278 = fma(-0.5, t275, t30_f);
+    let t31_f = fma(0.5, t267, fma(t105, t241, fma(-t106, t240, t110 * t239)));
+    let t279 = fma(0.5, t276, t31_f);
+    let t32_f = fma(-0.5, t263, fma(0.5, t262, fma(0.5, t259, 0.5 * t258)));
+    let t33_f = fma(-0.5, t271, fma(0.5, t269, fma(-0.5, t268, t32_f)));
+    let t280 = fma(0.5, t272, t33_f);
+    let t281 = fma(-0.5, t266, 0.5 * t275);
+    let t282 = fma(-0.5, t276, 0.5 * t267);
+    let t283 = p.m4 + t239;
+    let t284 = t85 + t240;
+    let t285 = t86 + t241;
+    let t286 = t87 + t242;
+    let t287 = t88 + t243;
+    let t288 = t89 + t244;
+    let t289 = fma(p.m4, t91, t246);
+    let t290 = t94 + t247;
+    let t291 = t95 + t248;
+    let t292 = fma(-2.0 * t17, t94, 2.0 * t96)
+        + (fma(-2.0 * t31, t133, fma(2.0, t135, fma(-2.0, t131, 2.0 * t101 * t112)))
+            + t179);
+    let t293 = fma(-t17, t95, fma(-t26, t94, dq1 * t84)) + t249;
+    let t294 = fma(t79, t86, fma(dq1, t89, t77 * t88)) + t251;
+    let t295 = fma(t77, t87, fma(-dq1, t86, p.m4 * t78)) + t252;
+    let t296 = fma(dq1, t85, t253);
+    let t297 = fma(-t77, t85, p.m4 * t79) + t254;
+    let t298 = fma(t76, t283, t286);
+    let t299 = fma(t23, t283, -t284);
+    let t300 = t76 * t291;
+    let t301 = t23 * t289;
+    let t302 = t76 * t290;
+    let t303 = t23 * t295;
+    let t304 = t76 * t297;
+    let t305 = t76 * t296;
+    let t34_f = fma(-t83, t284, fma(t81, t286, fma(t42, t287, 0.5 * t292)));
+    let t35_f = fma(0.5, t303, fma(-0.5, t301, fma(0.5, t300, t34_f)));
+    let t306 = fma(-0.5, t304, t35_f);
+    let t36_f = fma(-0.5, t303, fma(-0.5, t301, fma(0.5, t300, 0.5 * t292)));
+    let t307 = fma(0.5, t304, t36_f);
+    let t308 = fma(-0.5, t297, 0.5 * t291);
+    let t309 = fma(-0.5, t289, 0.5 * t295);
+    let t310 = p.m3 + t283;
+    let t311 = t64 + t284;
+    let t312 = t65 + t285;
+    let t313 = t66 + t286;
+    let t314 = t67 + t287;
+    let t315 = t68 + t288;
+    let t316 = fma(p.m3, t70, t289);
+    let t317 = t74 + t291;
+    let t318 = fma(-2.0 * t17, t73, 2.0 * t75) + t292;
+    let t319 = fma(-t17, t74, fma(-t62, t73, dq1 * t63)) + t293;
+    let t320 = fma(t57, t65, fma(dq1, t68, t55 * t67)) + t294;
+    let t321 = fma(t55, t66, fma(-dq1, t65, p.m3 * t56)) + t295;
+    let t322 = fma(-t55, t64, p.m3 * t57) + t297;
+    let t323 = t54 * t317;
+    let t324 = t16 * t316;
+    let t325 = t54 * (t73 + t290);
+    let t326 = t16 * t321;
+    let t327 = t54 * t322;
+    let t328 = t54 * fma(dq1, t64, t296);
+    let t37_f = fma(-0.5, t326, fma(-0.5, t324, fma(0.5, t323, 0.5 * t318)));
+    let t329 = fma(0.5, t327, t37_f);
+    let t330 = fma(-p.o2y, t52, fma(-t44, t51, dq1 * t45)) + t319;
+    let t331 = fma(dq1, t48, dq2 * t47) + t320;
+    let t332 = t42 * fma(t16, t312, t314);
+    let t333 = t42 * fma(t23, t285, t287);
+    let t334 = t42
+        * fma(-t98, t242, fma(t99, t241, fma(t25, t244, t22 * (t122 + t161))));
+    let t335 = t42 * t188;
+    let t38_f = fma(t59, t311, fma(t42, t315, fma(-0.5, t320, 0.5 * t319)));
+    let t39_f = fma(t82, t284, fma(t42, t288, fma(-0.5, t294, 0.5 * t293)));
+    let t40_f = fma(t109, t240, fma(t107, t127 + t166, fma(t106, t245, t105 * t244)));
+    let t41_f = fma(0.5, t261, fma(0.5, t260, fma(-t108, t241, t40_f)));
+    let t42_f = fma(0.5, t270, fma(-0.5, t265, fma(0.5, t264, t41_f)));
+    let t43_f = fma(-t60, t311, fma(t58, t313, fma(t42, t314, 0.5 * t318)));
+    let t44_f = fma(0.5, t326, fma(-0.5, t324, fma(0.5, t323, t43_f)));
+    let t45_f = fma(
+        t54,
+        fma(-0.5, t322, 0.5 * t317),
+        fma(t60, fma(t16, t310, -t311), fma(t58, fma(t54, t310, t313), t329 + t332)),
     );
-    let t86 = t2 * t80;
-    let t87 = p.o3z * p.o6z * p.m6 * t4;
-    let t88 = fma(2.0, t86, t3 * t85) + t87;
-    let t89 = fma(t1, t88, fma(t0, t82, t5 * t73));
-    let t90 = fma(p.o6z * p.m6, p.o4z + t40, fma(2.0, t54, t52));
-    let t91 = fma(
-        p.o3z,
-        fma(2.0 * t2, t78, p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6)),
+    let t46_f = fma(t54, t308, fma(t60, t299, fma(t58, t298, t307 + t333)));
+    let t47_f = fma(t76, t308, fma(t83, t299, fma(t81, t298, t307 + t333)));
+    let t48_f = fma(-0.5, t265, fma(0.5, t264, fma(0.5, t261, 0.5 * t260)));
+    let t49_f = fma(t60, t257, fma(t59, t256, fma(t58, t255, t280 + t334)));
+    let t50_f = fma(t83, t257, fma(t82, t256, fma(t81, t255, t280 + t334)));
+    let t51_f = fma(t150, t158, fma(t147, t163, fma(t146, t162, t145 * t161)));
+    let t52_f = fma(0.5, t193, fma(0.5, t192, fma(-t149, t159, t51_f)));
+    let t53_f = fma(-0.5, t202, fma(0.5, t201, fma(0.5, t194, t52_f)));
+    let t54_f = fma(0.5, t219, fma(-0.5, t214, fma(0.5, t213, t53_f)));
+    let t55_f = fma(-0.5, t209, fma(t147, t157, fma(-t145, t159, p.m6 * t149)));
+    let t56_f = fma(
+        t98,
+        fma(-0.5, t228, fma(0.5, t227, fma(0.5, t210, t55_f))),
+        fma(t97, t233, fma(t25, t232, t22 * fma(-0.5, t220, t54_f))),
+    );
+    let t57_f = fma(t60, t191, fma(t59, t190, fma(t58, t189, t235 + t335)));
+    let t58_f = fma(t83, t191, fma(t82, t190, fma(t81, t189, t235 + t335)));
+    let t59_f = fma(t136, t159, fma(t33, t165, fma(t30, t164, t28 * t162)));
+    let t60_f = fma(t137, t157, fma(t33, t166, fma(t30, t165, t28 * t163)));
+    let t61_f = fma(0.5, t201, fma(0.5, t194, fma(0.5, t193, 0.5 * t192)));
+    let t62_f = fma(0.5, t214, fma(-0.5, t213, fma(-0.5, t202, t61_f)));
+    let t63_f = fma(
+        t108,
+        t189,
         fma(
-            2.0 * t5,
-            t90,
-            fma(
-                -p.m2 * p.c2z,
-                p.c2z,
-                p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx - p.i5zz,
-            ) - t41 + t42 + t64 + t65 + t66 + t75,
+            t107,
+            fma(-t136, t158, t60_f),
+            fma(t106, fma(-t138, t157, t59_f), t105 * t188),
         ),
     );
-    let t92 = p.o6z * p.m6 * (-p.o4z - t40);
-    let t93 = t68 + t92;
-    let t94 = t5 * t5;
-    let t95 = fma(p.i6zz, fma(2.0, t94, -1.0), p.i6xx * fma(-2.0, t94, 1.0));
-    let t96 = fma(t6 * t8 * t9, t95, t4 * t93);
-    let t97 = fma(
-        2.0 * t5,
-        t56,
-        p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t41 + t42 + t64 + t65 + t66
-            + t75,
+    let t64_f = fma(
+        t22,
+        fma(0.5, t220, fma(-0.5, t219, t62_f)),
+        fma(t110, t191, fma(t109, t190, t63_f)),
     );
-    let t98 = t4 * t67;
-    let t99 = t5 * t6 * t8 * t9 * t53;
-    let t100 = fma(2.0, t99, t98);
-    let t101 = fma(t5, t100, fma(t6 * t8 * t9, t58, -t79));
-    let t102 = p.m3 + p.m4 + p.m5 + p.m6;
-    let t103 = p.o5y * (p.m5 + p.m6);
-    let t104 = t4 * t6 * t45;
-    let t105 = t5 * t8 * t9 * t53;
-    let t106 = t104 + t105;
-    let t107 = -p.o2y - p.o3y - p.o5y;
-    let t108 = p.o6z * p.m6 * t5 * t107;
-    let t109 = fma(
-        p.m3 * p.c3z,
-        p.o2y + p.o3y,
-        fma(t7, t106, p.o4z * fma(p.o3y, t83, fma(p.o2y, t83, t103))) + t108,
+    let t65_f = fma(
+        t98,
+        fma(0.5, t228, fma(-0.5, t227, fma(-0.5, t209, 0.5 * t210))),
+        fma(t97, t237, fma(t25, t236, t64_f)),
     );
-    let t110 = t2 * t109;
-    let t111 = t4 * t8 * t9 * t53;
-    let t112 = fma(t5 * t6, t63, t111);
-    let t113 = p.o6z * p.m6 * t4 * t107;
-    let t114 = fma(t7, t112, t113);
-    let t115 = t3 * t114;
-    let t116 = t3 * t109;
-    let t117 = t5 * t6 * t45;
-    let t118 = fma(t4 * t8 * t9, t58, t117);
-    let t119 = fma(p.o6z * p.m6 * t4, t22, t7 * t118);
-    let t120 = t2 * t5 * t45;
-    let t121 = t3 * t4 * t45;
-    let t122 = t120 + t121;
-    let t123 = t2 * t4 * t45;
-    let t124 = fma(t3 * t5, t63, t123);
-    let t125 = fma(t1, t124, t0 * t122);
-    let t126 = t10 + t11;
-    let t127 = fma(t1, t126, t18);
-    let t128 = fma(p.i6zz, t127, p.i6xx * fma(t0, t15, t17));
-    let t129 = t3 * t5 * t107;
-    let t130 = t2 * t5 * t107;
-    let t131 = t3 * t4 * t107;
-    let t132 = t23 + t24;
-    let t133 = t3 * t132;
-    let t134 = t39 + t133;
-    let t135 = t2 * t132;
-    let t136 = t29 - t30;
-    let t137 = t3 * t136;
-    let t138 = t135 + t137;
-    let t139 = t2 * t136;
-    let t140 = t38 + t139;
-    let t141 = t20 + t21;
-    let t142 = t0 * fma(2.0 * t0, t96, fma(t1, t91, 2.0 * t3 * t89));
-    let t143 = t1
-        * fma(
-            -2.0 * t1,
-            t96,
-            fma(
-                t0,
-                t91,
-                2.0 * t3
-                    * fma(t0, t88, fma(-t1, t82, t5 * fma(-t1, t62, 2.0 * t0 * t72))),
-            ),
-        );
-    let t144 = p.o3z * p.o6z * p.m6 * t3 * t5;
-    let t145 = t1
-        * fma(
-            2.0 * p.o3z * p.o6z * p.m6 * t0 * t3,
-            t4,
-            fma(
-                t1,
-                fma(-2.0 * p.o3z * t3, t78, -2.0 * t144),
-                fma(
-                    2.0 * t3,
-                    fma(
-                        t1,
-                        fma(-2.0, t81, t2 * t85),
-                        fma(
-                            t0,
-                            fma(-t3, t76, 2.0 * t86),
-                            t5
-                                * fma(
-                                    2.0 * t1,
-                                    fma(t2, t70, -t61),
-                                    t0 * fma(-2.0 * t3, t56, 2.0 * t71),
-                                ),
-                        ),
-                    ),
-                    2.0 * t2 * t89,
-                ),
-            ),
-        );
-    let t146 = t2 * fma(2.0 * t2, t101, fma(-2.0, t87, t3 * t97));
-    let t147 = t3 * fma(-2.0 * t3, t101, t2 * t97);
-    let t148 = p.o3z * t3 * (t77 + t84);
-    let t149 = fma(-2.0, t99, t57);
-    let t150 = fma(2.0, t69, -t52);
-    let t151 = fma(-2.0, t59, t98);
-    let t152 = p.o3z * p.o6z * p.m6 * t5;
-    let t153 = t5 * t149;
-    let t154 = t1
-        * fma(
-            2.0 * t0,
-            fma(
-                t6 * t8 * t9,
-                fma(-4.0 * p.i6xx * t4, t5, 4.0 * p.i6zz * t4 * t5),
-                fma(-t5, t93, t4 * t4 * t67),
-            ),
-            fma(
-                t1,
-                fma(2.0, t153, 2.0 * t4 * t90),
-                2.0 * t3
-                    * fma(
-                        t1,
-                        -2.0 * p.o4z * p.o6z * p.m6 * t2 * t5 - t152,
-                        fma(
-                            -2.0 * p.o4z * p.o6z * p.m6 * t0 * t3,
-                            t5,
-                            fma(
-                                t5,
-                                fma(
-                                    2.0 * t1,
-                                    fma(t2, t150, t3 * t151),
-                                    t0 * fma(2.0 * t3, t150, 2.0 * t2 * t149),
-                                ),
-                                t4 * t73,
-                            ),
-                        ),
-                    ),
-            ),
-        );
-    let t155 = t3
-        * fma(
-            2.0 * t2,
-            fma(t5, fma(2.0, t54, -t68), fma(t4, t100, p.o4z * p.o6z * p.m6 * t5)),
-            fma(t3, fma(2.0 * t4, t56, 2.0 * t153), 2.0 * t152),
-        );
-    let t156 = t4 * fma(2.0, t92, fma(2.0, t69, t68));
-    let t157 = t5 * t151;
-    let t158 = fma(-2.0 * t4 * t7 * t8 * t9, t53, 2.0 * t5 * t6 * t7 * t45);
-    let t159 = fma(-2.0 * t5 * t7 * t8 * t9, t58, 2.0 * t4 * t6 * t7 * t45);
-    let t160 = fma(-2.0 * t4 * t7 * t8 * t9, t58, 2.0 * t5 * t6 * t7 * t63);
-    let t161 = fma(2.0 * t5, t158, 2.0 * t6 * t7 * t63);
-    let t162 = t1
-        * fma(
-            2.0 * t0,
-            fma(-t7 * t8 * t9, t95, 2.0 * t4 * t5 * t6 * t7 * t63),
-            fma(
-                t1,
-                t161,
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(-2.0 * t2 * t7 * t8 * t9, t53, 2.0 * t3 * t6 * t7 * t45),
-                        fma(
-                            t0,
-                            fma(-2.0 * t3 * t7 * t8 * t9, t53, 2.0 * t2 * t6 * t7 * t63),
-                            t5
-                                * fma(
-                                    2.0 * t1,
-                                    fma(t2, t159, t3 * t160),
-                                    t0 * fma(2.0 * t3, t159, 2.0 * t2 * t158),
-                                ),
-                        ),
-                    ),
-            ),
-        );
-    let t163 = t3
-        * fma(
-            2.0 * t2,
-            fma(
-                -t7 * t8 * t9,
-                t58,
-                t5 * fma(-2.0 * t5 * t7 * t8 * t9, t53, 2.0 * t4 * t6 * t7 * t63),
-            ),
-            t3 * t161,
-        );
-    let t164 = t5 * t160;
-    let t165 = p.i6xx * t8 * t9;
-    let t166 = p.i6zz * t8 * t9;
-    let t167 = fma(-2.0, t165, 2.0 * t166);
-    let t168 = fma(t7 * t7, t167, fma(-4.0, t166, 4.0 * t165));
-    let t169 = fma(
-        2.0 * t4 * t6 * t8 * t8,
-        t53,
-        fma(-2.0 * t4 * t6 * t9 * t9, t53, t5 * t168),
-    );
-    let t170 = fma(
-        2.0 * t5 * t6 * t8 * t8,
-        t58,
-        fma(-2.0 * t5 * t6 * t9 * t9, t58, t4 * t168),
-    );
-    let t171 = fma(-2.0, t166, 2.0 * t165);
-    let t172 = t7 * t7 * t171;
-    let t173 = fma(-4.0, t165, 4.0 * t166) + t172;
-    let t174 = fma(
-        2.0 * t4 * t6 * t8 * t8,
-        t58,
-        fma(-2.0 * t4 * t6 * t9 * t9, t58, t5 * t173),
-    );
-    let t175 = fma(-t6 * t9 * t9, t53, t6 * t8 * t8 * t53);
-    let t176 = fma(2.0 * t5, t169, fma(-4.0, t165, 4.0 * t166) + t172);
-    let t177 = t1
-        * fma(
-            2.0 * t0,
-            fma(t6 * t8 * t8, t95, fma(-t6 * t9 * t9, t95, t4 * t5 * t173)),
-            fma(
-                t1,
-                t176,
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(2.0 * t2, t175, t3 * t168),
-                        fma(
-                            t0,
-                            fma(2.0 * t3, t175, t2 * t173),
-                            t5
-                                * fma(
-                                    2.0 * t1,
-                                    fma(t2, t170, t3 * t174),
-                                    t0 * fma(2.0 * t3, t170, 2.0 * t2 * t169),
-                                ),
-                        ),
-                    ),
-            ),
-        );
-    let t178 = t3
-        * fma(
-            2.0 * t2,
-            fma(
-                t5,
-                fma(
-                    2.0 * t5 * t6 * t8 * t8,
-                    t53,
-                    fma(-2.0 * t5 * t6 * t9 * t9, t53, t4 * t173),
-                ),
-                fma(-t6 * t9 * t9, t58, t6 * t8 * t8 * t58),
-            ),
-            t3 * t176,
-        );
-    let t179 = t5 * t174;
-    let t180 = t1 * fma(t2, t119, t116);
-    let t181 = t1 * fma(t2, t114, -t116);
-    let t182 = t0 * fma(-t3, t119, t110);
-    let t183 = fma(t7, t111 - t117, t113);
-    let t184 = t1 * fma(t3, fma(t7, fma(t4 * t6, t63, -t105), -t108), t2 * t183);
-    let t185 = t0
-        * fma(
-            t2,
-            fma(-p.o6z * p.m6 * t5, t22, t7 * fma(-t5 * t8 * t9, t58, t104)),
-            t3 * t183,
-        );
-    let t186 = fma(-t4 * t7 * t7, t45, t6 * t106);
-    let t187 = t1 * fma(t3, fma(-t5 * t7 * t7, t63, t6 * t112), t2 * t186);
-    let t188 = t0 * fma(t2, fma(-t5 * t7 * t7, t45, t6 * t118), t3 * t186);
-    let t189 = fma(t5 * t8 * t8, t53, fma(-t5 * t9 * t9, t53, t4 * t6 * t167));
-    let t190 = t1
-        * fma(
-            t3 * t7,
-            fma(t4 * t8 * t8, t53, fma(-t4 * t9 * t9, t53, t5 * t6 * t171)),
-            t2 * t7 * t189,
-        );
-    let t191 = t0
-        * fma(
-            t2 * t7,
-            fma(t4 * t8 * t8, t58, fma(-t4 * t9 * t9, t58, t5 * t6 * t167)),
-            t3 * t7 * t189,
-        );
-    let t192 = t0 * (t110 + t115);
-    let t193 = t0 * t126;
-    let t194 = t193 - t21;
-    let t195 = p.i6zz * t194;
-    let t196 = t7
-        * fma(t8 * t9, fma(p.i6xx, t20 - t19, t195), t6 * fma(-t1, t122, t0 * t124));
-    let t197 = p.o6z * p.m6 * fma(-t1, fma(t2 * t4, t22, t129), t0 * (t130 + t131));
-    let t198 = t0 * fma(-t3 * t5, t45, t123);
-    let t199 = t19 + t193;
-    let t200 = p.i6zz * t199;
-    let t201 = t8 * t9 * fma(p.i6xx, t141, t200);
-    let t202 = t7 * fma(t6, fma(t1, fma(t2 * t5, t63, -t121), t198), t201);
-    let t203 = t1 * fma(t2 * t4, t107, -t129);
-    let t204 = p.o6z * p.m6 * fma(t0, fma(-t3 * t4, t22, t130), t203);
-    let t205 = t6 * fma(t8 * t9, t128, t6 * t125);
-    let t206 = t7 * t7 * t125;
-    let t207 = t7
-        * fma(
-            t8 * t8,
-            t128,
-            fma(
-                -t9 * t9,
-                t128,
-                t6
-                    * fma(
-                        t1,
-                        fma(t3 * t5, t171, t2 * t4 * t167),
-                        t0 * fma(t3 * t4, t167, t2 * t5 * t167),
-                    ),
-            ),
-        );
-    let t208 = t1 * t37;
-    let t209 = t0 * t134;
-    let t210 = t1 * t138;
-    let t211 = t0 * t140;
-    let t212 = t9 * fma(p.i6zz, t211 - t210, p.i6xx * (t209 - t208));
-    let t213 = p.i5zz * t194;
-    let t214 = t9
-        * fma(
-            p.i6zz,
-            fma(t1, t35 - t137, t0 * (t139 - t133)),
-            p.i6xx * fma(t1, t135 - t36, t0 * (t39 - t38)),
-        );
-    let t215 = p.i5zz * t199;
-    let t216 = t9 * fma(p.i6zz, t208 + t211, p.i6xx * (t209 + t210));
-    let t217 = t2 * t5 * t7 * t8;
-    let t218 = t3 * t4 * t7 * t8;
-    let t219 = t2 * t4 * t7 * t8;
-    let t220 = t3 * t5 * t7 * t8;
-    let t221 = t8
-        * fma(p.i6zz, fma(t1, t140, t0 * t138), p.i6xx * fma(t1, t134, t0 * t37));
-    let t222 = t26 - t27;
-    let t223 = t32 + t33;
-    let t224 = t9
-        * fma(
-            p.i6zz,
-            fma(t1, fma(t3, t222, t2 * t34), t0 * fma(t3, t34, t2 * t28)),
-            p.i6xx * fma(t1, fma(t2, t223, t3 * t28), t0 * fma(t3, t223, t2 * t222)),
-        );
-    let t225 = p.i6yy * t7 * (t18 - t17);
-    let t226 = p.i6yy * t7 * t127;
-    let t227 = p.i6yy * t6 * t141;
-    let t228 = p.o6z * p.m6 * t2 * t4;
-    let t229 = fma(-2.0, t228, -2.0 * t3 * fma(-p.o6z * p.m6, t5, t77 + t84));
-    let t230 = p.o3z * fma(-2.0, t228, 2.0 * p.o6z * p.m6 * t3 * t5);
-    let t231 = t7 * t9 * t9 * t53;
-    let t232 = t7 * t8 * t8 * t53;
-    let t233 = p.i6yy * t7;
-    let t234 = fma(0.5, t143, 0.5 * t142);
-    let t235 = fma(0.5, t147, fma(0.5, t146, fma(0.5, t145, t144))) - t148;
-    let t236 = fma(0.5, t157, fma(0.5, t156, fma(0.5, t155, 0.5 * t154)));
-    let t237 = fma(0.5, t164, fma(0.5, t163, 0.5 * t162));
-    let t238 = fma(0.5, t179, fma(0.5, t178, fma(0.5, t177, t165 - t166)));
-    let t239 = fma(0.5, t192, fma(0.5, t182, fma(-0.5, t180, 0.5 * t181)));
-    let t240 = fma(0.5, t197, fma(0.5, t196, fma(0.5, t185, 0.5 * t184)));
-    let t0_f = fma(0.5, t212, fma(0.5, t195, fma(0.5, t188, 0.5 * t187)));
-    let t241 = fma(0.5, t213, t0_f);
-    let t242 = fma(0.5, t225, fma(0.5, t191, 0.5 * t190));
-    let t243 = fma(0.5, t204, fma(0.5, t202, fma(0.5, t185, 0.5 * t184)));
-    let t1_f = fma(0.5, t214, fma(0.5, t200, fma(0.5, t188, 0.5 * t187)));
-    let t244 = fma(0.5, t215, t1_f);
-    let t245 = fma(0.5, t226, fma(0.5, t191, 0.5 * t190));
-    let t2_f = fma(0.5, t215, fma(-0.5, t206, fma(0.5, t205, 0.5 * t200)));
-    let t246 = fma(0.5, t216, t2_f);
-    let t247 = fma(0.5, t226, 0.5 * t207);
-    let t248 = fma(0.5, t227, fma(0.5, t224, 0.5 * t221));
-    let t249 = fma(-0.5, t192, fma(0.5, t182, fma(0.5, t181, 0.5 * t180)));
-    let t250 = fma(-0.5, t197, fma(-0.5, t196, fma(0.5, t185, 0.5 * t184)));
-    let t3_f = fma(-0.5, t212, fma(-0.5, t195, fma(0.5, t188, 0.5 * t187)));
-    let t251 = fma(-0.5, t213, t3_f);
-    let t252 = fma(-0.5, t225, fma(0.5, t191, 0.5 * t190));
-    let t253 = fma(0.5, t230, -t79);
-    let t254 = dq5 * t6 * t7 * t45;
-    let t255 = dq6 * t7 * t7 * t167;
-    let t256 = dq2 * p.o3z * t229;
-    let t257 = fma(p.o3z * p.o6z * p.m6, t16, -t79);
-    let t258 = dq2 * t6 * t7 * t45;
-    let t259 = dq3 * t6 * t7 * t45;
-    let t260 = dq4 * t6 * t7 * t45;
-    let t261 = dq5 * t6 * t8 * t9 * t53;
-    let t262 = fma(-0.5, t233, fma(-0.5, t231, 0.5 * t232));
-    let t263 = dq6 * t262;
-    let t264 = dq2 * t7 * t7 * t167;
-    let t265 = dq3 * t7 * t7 * t167;
-    let t266 = dq4 * t7 * t7 * t167;
-    let t267 = dq5 * t262;
-    let t268 = fma(-0.5, t182, fma(-0.5, t181, fma(-0.5, t180, 0.5 * t192)));
-    let t269 = fma(-0.5, t204, fma(-0.5, t202, fma(0.5, t185, 0.5 * t184)));
-    let t4_f = fma(-0.5, t214, fma(-0.5, t200, fma(0.5, t188, 0.5 * t187)));
-    let t270 = fma(-0.5, t215, t4_f);
-    let t271 = fma(-0.5, t226, fma(0.5, t191, 0.5 * t190));
-    let t272 = dq4 * p.o4z * p.o6z * p.m6 * t4;
-    let t273 = dq2 * p.o4z * p.o6z * p.m6 * t4;
-    let t274 = dq3 * p.o4z * p.o6z * p.m6 * t4;
-    let t275 = fma(0.5, t197, fma(-0.5, t185, fma(-0.5, t184, 0.5 * t196)));
-    let t276 = fma(0.5, t204, fma(-0.5, t185, fma(-0.5, t184, 0.5 * t202)));
-    let t5_f = fma(-0.5, t215, fma(-0.5, t206, fma(-0.5, t200, 0.5 * t205)));
-    let t277 = fma(-0.5, t216, t5_f);
-    let t278 = fma(-0.5, t226, 0.5 * t207);
-    let t6_f = fma(0.5, t212, fma(-0.5, t188, fma(-0.5, t187, 0.5 * t195)));
-    let t279 = fma(0.5, t213, t6_f);
-    let t7_f = fma(0.5, t214, fma(-0.5, t188, fma(-0.5, t187, 0.5 * t200)));
-    let t280 = fma(0.5, t215, t7_f);
-    let t8_f = fma(0.5, t215, fma(0.5, t206, fma(-0.5, t205, 0.5 * t200)));
-    let t281 = fma(0.5, t216, t8_f);
-    let t282 = fma(-0.5, t227, fma(0.5, t224, 0.5 * t221));
-    let t283 = fma(0.5, t233, fma(-0.5, t231, 0.5 * t232));
-    let t284 = dq6 * t283;
-    let t285 = t165 - t166;
-    let t286 = fma(-0.5, t191, fma(-0.5, t190, 0.5 * t225));
-    let t287 = fma(-0.5, t191, fma(-0.5, t190, 0.5 * t226));
-    let t288 = fma(-0.5, t207, 0.5 * t226);
-    let t289 = fma(-0.5, t224, fma(-0.5, t221, 0.5 * t227));
-    let t290 = fma(-0.5, t233, fma(-0.5, t232, 0.5 * t231));
-    let t291 = dq5 * t290;
-    let t9_f = fma(dq5, t237, fma(dq4, t236, fma(dq3, t235, dq2 * t234)));
-    let t10_f = fma(
-        dq4,
-        t240,
-        fma(
-            dq3,
-            t239,
-            fma(
-                dq2,
-                fma(
-                    t0,
-                    fma(
-                        p.o2y * p.m2,
-                        p.c2z,
-                        fma(p.o3z, fma(p.o2y, t102, fma(p.o3y, t102, t103)), t110 + t115),
-                    ),
-                    -t180,
-                ),
-                dq1 * t234,
-            ),
-        ),
-    );
-    let t11_f = fma(dq4, t243, fma(dq3, t181 + t182, fma(dq2, t239, dq1 * t235)));
-    let t12_f = fma(
-        dq4,
-        fma(
-            p.o6z * p.m6,
-            fma(t0, fma(-t2 * t5, t22, t131), t203),
-            t7 * fma(t6, fma(t1, fma(t3 * t4, t63, -t120), t198), t201),
-        ),
-        fma(dq3, t243, fma(dq2, t240, dq1 * t236)),
-    );
-    let t13_f = fma(dq4, t246, fma(dq3, t244, fma(dq2, t241, dq1 * t237)));
-    let t14_f = fma(dq4, t247, fma(dq3, t245, fma(dq2, t242, dq1 * t238)));
-    let t15_f = fma(
-        dq5,
-        t251,
-        fma(dq4, t250, fma(dq3, t249, dq1 * fma(-0.5, t143, -0.5 * t142))),
-    );
-    let t16_f = fma(0.5, t256, fma(dq1, t249, fma(0.5, t255, t254)));
-    let t17_f = fma(dq2, t253, fma(dq1, t250, fma(0.5, t255, t254)));
-    let t18_f = fma(
-        dq5,
-        t270,
-        fma(
-            dq4,
-            t269,
-            fma(
-                dq2,
-                t268,
-                dq1 * fma(-0.5, t147, fma(-0.5, t146, fma(-0.5, t145, t148 - t144))),
-            ),
-        ),
-    );
-    let t19_f = fma(
-        dq5,
-        t277,
-        fma(
-            dq3,
-            t276,
-            fma(
-                dq2,
-                t275,
-                dq1 * fma(-0.5, t157, fma(-0.5, t156, fma(-0.5, t155, -0.5 * t154))),
-            ),
-        ),
-    );
-    let t20_f = fma(
-        dq4,
-        t281,
-        fma(
-            dq3,
-            t280,
-            fma(dq2, t279, dq1 * fma(-0.5, t164, fma(-0.5, t163, -0.5 * t162))),
-        ),
-    );
-    let t21_f = fma(dq4, t283, fma(dq3, t283, fma(dq2, t283, dq1 * t282)));
-    let t22_f = fma(
-        dq4,
-        t288,
-        fma(
-            dq3,
-            t287,
-            fma(
-                dq2,
-                t286,
-                dq1 * fma(-0.5, t179, fma(-0.5, t178, fma(-0.5, t177, t166 - t165))),
-            ),
-        ),
-    );
-    let t23_f = fma(-0.5, t266, fma(-0.5, t265, fma(-0.5, t264, t291)));
-    let t24_f = fma(-0.5, t266, fma(-0.5, t265, fma(-0.5, t264, t291)));
-    let t25_f = fma(dq4, t290, fma(dq3, t290, fma(dq2, t290, dq1 * t289)));
     [
         [
-            fma(dq6, t238, t9_f),
-            fma(dq6, t242, fma(dq5, t241, t10_f)),
-            fma(dq6, t245, fma(dq5, t244, t11_f)),
-            fma(dq6, t247, fma(dq5, t246, t12_f)),
+            0.5
+                * (fma(-2.0 * t44, t52, fma(-2.0 * dq2, t45, 2.0 * t53))
+                    + (fma(-2.0 * t62, t74, fma(-2.0 * t55, t63, 2.0 * t75))
+                        + (fma(-2.0 * t26, t95, fma(-2.0 * t77, t84, 2.0 * t96))
+                            + t250))),
+            fma(t42, t48 + t315, fma(-0.5, t331, 0.5 * t330)),
+            fma(0.5, t328, fma(-0.5, t325, fma(-t58, t312, t38_f))),
+            fma(0.5, t305, fma(-0.5, t302, fma(-t81, t285, t39_f))),
+            fma(-0.5, t274, fma(0.5, t273, t42_f)),
+            t232,
+        ],
+        [
+            fma(0.5, t331, 0.5 * t330),
+            fma(0.5, fma(-2.0 * p.o2y, t51, 2.0 * t53) + t318, t42 * (t47 + t314)),
+            fma(-0.5, t327, t44_f),
+            t306,
+            t277,
+            t231,
+        ],
+        [
+            fma(-0.5, t328, fma(-0.5, t325, fma(0.5, t320, 0.5 * t319))),
+            t329 + t332,
+            fma(t16, fma(-0.5, t316, 0.5 * t321), t45_f),
             fma(
-                dq6,
-                t248,
-                fma(
-                    dq5 * t9,
-                    fma(
-                        p.i6zz,
-                        fma(t1, t220 - t219, t0 * (-t217 - t218)),
-                        p.i6xx * fma(t1, t219 - t220, t0 * (t217 + t218)),
-                    ),
-                    t13_f,
-                ),
+                t16,
+                fma(t42, t285, fma(-0.5, t295, fma(-0.5, t289, t83 * t283))),
+                fma(t54, fma(t81, t283, fma(0.5, t297, 0.5 * t291)), t306),
             ),
-            fma(dq5, t248, t14_f),
+            fma(t16, t279, fma(t54, t278, t277)),
+            fma(t16, t234, fma(t54, t233, t231)),
         ],
         [
-            fma(dq6, t252, t15_f),
-            fma(0.5, t255, fma(dq4, t253, 0.5 * dq3 * p.o3z * t229) + t254),
-            fma(
-                dq4,
-                t257,
-                fma(
-                    dq3,
-                    fma(
-                        -p.o3z * p.o4z * t3,
-                        t83,
-                        p.o3z * fma(-p.m3 * p.c3z, t3, p.o6z * p.m6 * t16),
-                    ),
-                    t16_f,
-                ),
-            ),
-            fma(dq4 * p.o6z * p.m6, fma(-p.o4z, t4, p.o3z * t16), fma(dq3, t257, t17_f)),
-            fma(dq1, t251, t258) + t259 + t260 + t261 + t263,
-            fma(0.5, t266, fma(0.5, t265, fma(0.5, t264, dq1 * t252))) + t267,
+            fma(-0.5, t305, fma(-0.5, t302, fma(0.5, t294, 0.5 * t293))),
+            t307 + t333,
+            fma(t16, t309, t46_f),
+            fma(t23, t309, t47_f),
+            fma(t23, t279, fma(t76, t278, t277)),
+            fma(t23, t234, fma(t76, t233, t231)),
         ],
         [
-            fma(dq6, t271, t18_f),
-            fma(dq1, t268, fma(-0.5, t256, fma(0.5, t255, t254))) - t272,
-            fma(0.5, t255, t254) - t272,
-            fma(dq1, t269, fma(0.5, t255, t254) - t272) - t273 - t274,
-            fma(dq1, t270, t258 + t259 + t260 + t261 + t263),
-            fma(dq1, t271, fma(0.5, t266, fma(0.5, t265, 0.5 * t264)) + t267),
+            fma(0.5, t274, fma(-0.5, t273, fma(-0.5, t270, t48_f))),
+            t280 + t334,
+            fma(t16, t282, fma(t54, t281, t49_f)),
+            fma(t23, t282, fma(t76, t281, t50_f)),
+            dq6 * fma(-p.i6zz * t7, t8, p.i6xx * t7 * t8),
+            fma(t99, t234, t56_f),
         ],
         [
-            fma(dq6, t278, t19_f),
-            fma(dq2, fma(-0.5, t230, t79), fma(dq1, t275, fma(0.5, t255, t254) + t274)),
-            fma(dq1, t276, fma(0.5, t255, t254) + t273 + t274),
-            fma(0.5, t255, t254),
-            fma(dq1, t277, t258 + t259 + t260 + t261 + t263),
-            fma(dq1, t278, fma(0.5, t266, fma(0.5, t265, 0.5 * t264)) + t267),
-        ],
-        [
-            fma(dq6, t282, t20_f),
-            fma(dq1, t279, -t258) - t259 - t260 + t284,
-            fma(dq1, t280, t284 - t258 - t259 - t260),
-            fma(dq1, t281, t284 - t258 - t259 - t260),
-            dq6 * t285,
-            fma(dq5, t285, t21_f),
-        ],
-        [
-            fma(dq5, t289, t22_f),
-            fma(-0.5, t266, fma(-0.5, t265, fma(-0.5, t264, dq1 * t286))) + t291,
-            fma(dq1, t287, t23_f),
-            fma(dq1, t288, t24_f),
-            fma(dq5, t166 - t165, t25_f),
+            t236,
+            t235 + t335,
+            fma(t16, t238, fma(t54, t237, t57_f)),
+            fma(t23, t238, fma(t76, t237, t58_f)),
+            fma(t99, t238, t65_f),
             0.0,
         ],
     ]
@@ -1208,746 +946,536 @@ pub fn coriolis_times(
     let dq5 = dq[4];
     let dq6 = dq[5];
     let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = t2 * t5;
-    let t11 = t3 * t4;
-    let t12 = -t10 - t11;
-    let t13 = t2 * t4;
-    let t14 = t3 * t5;
-    let t15 = t13 - t14;
-    let t16 = t14 - t13;
-    let t17 = t1 * t12;
-    let t18 = t0 * t16;
-    let t19 = t1 * t15;
-    let t20 = t0 * t12;
-    let t21 = t1 * t16;
-    let t22 = p.o2y + p.o3y + p.o5y;
-    let t23 = t5 * t6 * t8;
-    let t24 = t4 * t9;
-    let t25 = -t23 - t24;
-    let t26 = t5 * t6 * t9;
-    let t27 = t4 * t8;
-    let t28 = t27 - t26;
-    let t29 = t4 * t6 * t8;
-    let t30 = t5 * t9;
-    let t31 = t30 - t29;
-    let t32 = t4 * t6 * t9;
-    let t33 = t5 * t8;
-    let t34 = -t32 - t33;
-    let t35 = t2 * t25;
-    let t36 = t3 * t31;
-    let t37 = t35 + t36;
-    let t38 = t3 * t25;
-    let t39 = t2 * t31;
-    let t40 = p.o3z * t2;
-    let t41 = p.m3 * p.c3z * p.c3z;
-    let t42 = p.o6z * p.o6z * p.m6;
-    let t43 = t9 * t9;
-    let t44 = p.i6zz * t9 * t9;
-    let t45 = fma(p.i6xx, 1.0 - t43, p.i5xx - p.i5yy - p.i6yy + t44);
-    let t46 = t7 * t7 * t45;
-    let t47 = fma(2.0, t43, -1.0);
-    let t48 = p.i6xx * t47;
-    let t49 = fma(-2.0, t43, 1.0);
-    let t50 = p.i6zz * t49;
-    let t51 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t42 + t46 + t48 + t50;
-    let t52 = t5 * t51;
-    let t53 = p.i6zz - p.i6xx;
-    let t54 = t4 * t6 * t8 * t9 * t53;
-    let t55 = p.o4z * p.o6z * p.m6;
-    let t56 = fma(2.0, t54, t52) + t55;
-    let t57 = t4 * t51;
-    let t58 = p.i6xx - p.i6zz;
-    let t59 = t5 * t6 * t8 * t9 * t58;
-    let t60 = fma(2.0, t59, t57);
-    let t61 = t3 * t60;
-    let t62 = fma(p.o3z * p.o6z, p.m6, fma(2.0, t61, 2.0 * t2 * t56));
-    let t63 = fma(p.i6xx, t43 - 1.0, p.i5yy - p.i5xx + p.i6yy - t44);
-    let t64 = t7 * t7 * t63;
-    let t65 = p.i6xx * t49;
-    let t66 = p.i6zz * t47;
-    let t67 = p.i4xx - p.i4zz + p.i5xx - p.i5zz + t42 + t64 + t65 + t66;
-    let t68 = t5 * t67;
-    let t69 = t4 * t6 * t8 * t9 * t58;
-    let t70 = fma(2.0, t69, t68 - t55);
-    let t71 = t2 * t60;
-    let t72 = fma(t3, t70, t71);
-    let t73 = fma(2.0 * t1, t72, t0 * t62);
-    let t74 = -p.m4 - p.m5 - p.m6;
-    let t75 = p.o4z * p.o4z * t74;
-    let t76 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t41 + t42 + t64 + t65
-        + t66 + t75;
-    let t77 = p.m3 * p.c3z;
-    let t78 = fma(p.o4z, t74, -t77);
-    let t79 = p.o4z * p.o6z * p.m6 * t4;
-    let t80 = fma(t6 * t8 * t9, t53, t79);
-    let t81 = t3 * t80;
-    let t82 = fma(2.0, t81, fma(p.o3z, t78, t2 * t76));
-    let t83 = p.m4 + p.m5 + p.m6;
-    let t84 = p.o4z * t83;
-    let t85 = fma(
-        p.o4z * p.o4z,
-        t83,
-        p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t41 - t42 + t46 + t48 + t50,
-    );
-    let t86 = t2 * t80;
-    let t87 = p.o3z * p.o6z * p.m6 * t4;
-    let t88 = fma(2.0, t86, t3 * t85) + t87;
-    let t89 = fma(t1, t88, fma(t0, t82, t5 * t73));
-    let t90 = fma(p.o6z * p.m6, p.o4z + t40, fma(2.0, t54, t52));
-    let t91 = fma(
-        p.o3z,
-        fma(2.0 * t2, t78, p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6)),
-        fma(
-            2.0 * t5,
-            t90,
-            fma(
-                -p.m2 * p.c2z,
-                p.c2z,
-                p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx - p.i5zz,
-            ) - t41 + t42 + t64 + t65 + t66 + t75,
-        ),
-    );
-    let t92 = p.o6z * p.m6 * (-p.o4z - t40);
-    let t93 = t68 + t92;
-    let t94 = t5 * t5;
-    let t95 = fma(p.i6zz, fma(2.0, t94, -1.0), p.i6xx * fma(-2.0, t94, 1.0));
-    let t96 = fma(t6 * t8 * t9, t95, t4 * t93);
-    let t97 = fma(
-        2.0 * t5,
-        t56,
-        p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t41 + t42 + t64 + t65 + t66
-            + t75,
-    );
-    let t98 = t4 * t67;
-    let t99 = t5 * t6 * t8 * t9 * t53;
-    let t100 = fma(2.0, t99, t98);
-    let t101 = fma(t5, t100, fma(t6 * t8 * t9, t58, -t79));
-    let t102 = p.m3 + p.m4 + p.m5 + p.m6;
-    let t103 = p.o5y * (p.m5 + p.m6);
-    let t104 = t4 * t6 * t45;
-    let t105 = t5 * t8 * t9 * t53;
-    let t106 = t104 + t105;
-    let t107 = -p.o2y - p.o3y - p.o5y;
-    let t108 = p.o6z * p.m6 * t5 * t107;
-    let t109 = fma(
-        p.m3 * p.c3z,
-        p.o2y + p.o3y,
-        fma(t7, t106, p.o4z * fma(p.o3y, t83, fma(p.o2y, t83, t103))) + t108,
-    );
-    let t110 = t2 * t109;
-    let t111 = t4 * t8 * t9 * t53;
-    let t112 = fma(t5 * t6, t63, t111);
-    let t113 = p.o6z * p.m6 * t4 * t107;
-    let t114 = fma(t7, t112, t113);
-    let t115 = t3 * t114;
-    let t116 = t3 * t109;
-    let t117 = t5 * t6 * t45;
-    let t118 = fma(t4 * t8 * t9, t58, t117);
-    let t119 = fma(p.o6z * p.m6 * t4, t22, t7 * t118);
-    let t120 = t2 * t5 * t45;
-    let t121 = t3 * t4 * t45;
-    let t122 = t120 + t121;
-    let t123 = t2 * t4 * t45;
-    let t124 = fma(t3 * t5, t63, t123);
-    let t125 = fma(t1, t124, t0 * t122);
-    let t126 = t10 + t11;
-    let t127 = fma(t1, t126, t18);
-    let t128 = fma(p.i6zz, t127, p.i6xx * fma(t0, t15, t17));
-    let t129 = t3 * t5 * t107;
-    let t130 = t2 * t5 * t107;
-    let t131 = t3 * t4 * t107;
-    let t132 = t23 + t24;
-    let t133 = t3 * t132;
-    let t134 = t39 + t133;
-    let t135 = t2 * t132;
-    let t136 = t29 - t30;
-    let t137 = t3 * t136;
-    let t138 = t135 + t137;
-    let t139 = t2 * t136;
-    let t140 = t38 + t139;
-    let t141 = t20 + t21;
-    let t142 = t0 * fma(2.0 * t0, t96, fma(t1, t91, 2.0 * t3 * t89));
-    let t143 = t1
-        * fma(
-            -2.0 * t1,
-            t96,
-            fma(
-                t0,
-                t91,
-                2.0 * t3
-                    * fma(t0, t88, fma(-t1, t82, t5 * fma(-t1, t62, 2.0 * t0 * t72))),
-            ),
-        );
-    let t144 = p.o3z * p.o6z * p.m6 * t3 * t5;
-    let t145 = t1
-        * fma(
-            2.0 * p.o3z * p.o6z * p.m6 * t0 * t3,
-            t4,
-            fma(
-                t1,
-                fma(-2.0 * p.o3z * t3, t78, -2.0 * t144),
-                fma(
-                    2.0 * t3,
-                    fma(
-                        t1,
-                        fma(-2.0, t81, t2 * t85),
-                        fma(
-                            t0,
-                            fma(-t3, t76, 2.0 * t86),
-                            t5
-                                * fma(
-                                    2.0 * t1,
-                                    fma(t2, t70, -t61),
-                                    t0 * fma(-2.0 * t3, t56, 2.0 * t71),
-                                ),
-                        ),
-                    ),
-                    2.0 * t2 * t89,
-                ),
-            ),
-        );
-    let t146 = t2 * fma(2.0 * t2, t101, fma(-2.0, t87, t3 * t97));
-    let t147 = t3 * fma(-2.0 * t3, t101, t2 * t97);
-    let t148 = p.o3z * t3 * (t77 + t84);
-    let t149 = fma(-2.0, t99, t57);
-    let t150 = fma(2.0, t69, -t52);
-    let t151 = fma(-2.0, t59, t98);
-    let t152 = p.o3z * p.o6z * p.m6 * t5;
-    let t153 = t5 * t149;
-    let t154 = t1
-        * fma(
-            2.0 * t0,
-            fma(
-                t6 * t8 * t9,
-                fma(-4.0 * p.i6xx * t4, t5, 4.0 * p.i6zz * t4 * t5),
-                fma(-t5, t93, t4 * t4 * t67),
-            ),
-            fma(
-                t1,
-                fma(2.0, t153, 2.0 * t4 * t90),
-                2.0 * t3
-                    * fma(
-                        t1,
-                        -2.0 * p.o4z * p.o6z * p.m6 * t2 * t5 - t152,
-                        fma(
-                            -2.0 * p.o4z * p.o6z * p.m6 * t0 * t3,
-                            t5,
-                            fma(
-                                t5,
-                                fma(
-                                    2.0 * t1,
-                                    fma(t2, t150, t3 * t151),
-                                    t0 * fma(2.0 * t3, t150, 2.0 * t2 * t149),
-                                ),
-                                t4 * t73,
-                            ),
-                        ),
-                    ),
-            ),
-        );
-    let t155 = t3
-        * fma(
-            2.0 * t2,
-            fma(t5, fma(2.0, t54, -t68), fma(t4, t100, p.o4z * p.o6z * p.m6 * t5)),
-            fma(t3, fma(2.0 * t4, t56, 2.0 * t153), 2.0 * t152),
-        );
-    let t156 = t4 * fma(2.0, t92, fma(2.0, t69, t68));
-    let t157 = t5 * t151;
-    let t158 = fma(-2.0 * t4 * t7 * t8 * t9, t53, 2.0 * t5 * t6 * t7 * t45);
-    let t159 = fma(-2.0 * t5 * t7 * t8 * t9, t58, 2.0 * t4 * t6 * t7 * t45);
-    let t160 = fma(-2.0 * t4 * t7 * t8 * t9, t58, 2.0 * t5 * t6 * t7 * t63);
-    let t161 = fma(2.0 * t5, t158, 2.0 * t6 * t7 * t63);
-    let t162 = t1
-        * fma(
-            2.0 * t0,
-            fma(-t7 * t8 * t9, t95, 2.0 * t4 * t5 * t6 * t7 * t63),
-            fma(
-                t1,
-                t161,
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(-2.0 * t2 * t7 * t8 * t9, t53, 2.0 * t3 * t6 * t7 * t45),
-                        fma(
-                            t0,
-                            fma(-2.0 * t3 * t7 * t8 * t9, t53, 2.0 * t2 * t6 * t7 * t63),
-                            t5
-                                * fma(
-                                    2.0 * t1,
-                                    fma(t2, t159, t3 * t160),
-                                    t0 * fma(2.0 * t3, t159, 2.0 * t2 * t158),
-                                ),
-                        ),
-                    ),
-            ),
-        );
-    let t163 = t3
-        * fma(
-            2.0 * t2,
-            fma(
-                -t7 * t8 * t9,
-                t58,
-                t5 * fma(-2.0 * t5 * t7 * t8 * t9, t53, 2.0 * t4 * t6 * t7 * t63),
-            ),
-            t3 * t161,
-        );
-    let t164 = t5 * t160;
-    let t165 = p.i6xx * t8 * t9;
-    let t166 = p.i6zz * t8 * t9;
-    let t167 = fma(-2.0, t165, 2.0 * t166);
-    let t168 = fma(t7 * t7, t167, fma(-4.0, t166, 4.0 * t165));
-    let t169 = fma(
-        2.0 * t4 * t6 * t8 * t8,
-        t53,
-        fma(-2.0 * t4 * t6 * t9 * t9, t53, t5 * t168),
-    );
-    let t170 = fma(
-        2.0 * t5 * t6 * t8 * t8,
-        t58,
-        fma(-2.0 * t5 * t6 * t9 * t9, t58, t4 * t168),
-    );
-    let t171 = fma(-2.0, t166, 2.0 * t165);
-    let t172 = t7 * t7 * t171;
-    let t173 = fma(-4.0, t165, 4.0 * t166) + t172;
-    let t174 = fma(
-        2.0 * t4 * t6 * t8 * t8,
-        t58,
-        fma(-2.0 * t4 * t6 * t9 * t9, t58, t5 * t173),
-    );
-    let t175 = fma(-t6 * t9 * t9, t53, t6 * t8 * t8 * t53);
-    let t176 = fma(2.0 * t5, t169, fma(-4.0, t165, 4.0 * t166) + t172);
-    let t177 = t1
-        * fma(
-            2.0 * t0,
-            fma(t6 * t8 * t8, t95, fma(-t6 * t9 * t9, t95, t4 * t5 * t173)),
-            fma(
-                t1,
-                t176,
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(2.0 * t2, t175, t3 * t168),
-                        fma(
-                            t0,
-                            fma(2.0 * t3, t175, t2 * t173),
-                            t5
-                                * fma(
-                                    2.0 * t1,
-                                    fma(t2, t170, t3 * t174),
-                                    t0 * fma(2.0 * t3, t170, 2.0 * t2 * t169),
-                                ),
-                        ),
-                    ),
-            ),
-        );
-    let t178 = t3
-        * fma(
-            2.0 * t2,
-            fma(
-                t5,
-                fma(
-                    2.0 * t5 * t6 * t8 * t8,
-                    t53,
-                    fma(-2.0 * t5 * t6 * t9 * t9, t53, t4 * t173),
-                ),
-                fma(-t6 * t9 * t9, t58, t6 * t8 * t8 * t58),
-            ),
-            t3 * t176,
-        );
-    let t179 = t5 * t174;
-    let t180 = t1 * fma(t2, t119, t116);
-    let t181 = t1 * fma(t2, t114, -t116);
-    let t182 = t0 * fma(-t3, t119, t110);
-    let t183 = fma(t7, t111 - t117, t113);
-    let t184 = t1 * fma(t3, fma(t7, fma(t4 * t6, t63, -t105), -t108), t2 * t183);
-    let t185 = t0
-        * fma(
-            t2,
-            fma(-p.o6z * p.m6 * t5, t22, t7 * fma(-t5 * t8 * t9, t58, t104)),
-            t3 * t183,
-        );
-    let t186 = fma(-t4 * t7 * t7, t45, t6 * t106);
-    let t187 = t1 * fma(t3, fma(-t5 * t7 * t7, t63, t6 * t112), t2 * t186);
-    let t188 = t0 * fma(t2, fma(-t5 * t7 * t7, t45, t6 * t118), t3 * t186);
-    let t189 = fma(t5 * t8 * t8, t53, fma(-t5 * t9 * t9, t53, t4 * t6 * t167));
-    let t190 = t1
-        * fma(
-            t3 * t7,
-            fma(t4 * t8 * t8, t53, fma(-t4 * t9 * t9, t53, t5 * t6 * t171)),
-            t2 * t7 * t189,
-        );
-    let t191 = t0
-        * fma(
-            t2 * t7,
-            fma(t4 * t8 * t8, t58, fma(-t4 * t9 * t9, t58, t5 * t6 * t167)),
-            t3 * t7 * t189,
-        );
-    let t192 = t0 * (t110 + t115);
-    let t193 = t0 * t126;
-    let t194 = t193 - t21;
-    let t195 = p.i6zz * t194;
-    let t196 = t7
-        * fma(t8 * t9, fma(p.i6xx, t20 - t19, t195), t6 * fma(-t1, t122, t0 * t124));
-    let t197 = p.o6z * p.m6 * fma(-t1, fma(t2 * t4, t22, t129), t0 * (t130 + t131));
-    let t198 = t0 * fma(-t3 * t5, t45, t123);
-    let t199 = t19 + t193;
-    let t200 = p.i6zz * t199;
-    let t201 = t8 * t9 * fma(p.i6xx, t141, t200);
-    let t202 = t7 * fma(t6, fma(t1, fma(t2 * t5, t63, -t121), t198), t201);
-    let t203 = t1 * fma(t2 * t4, t107, -t129);
-    let t204 = p.o6z * p.m6 * fma(t0, fma(-t3 * t4, t22, t130), t203);
-    let t205 = t6 * fma(t8 * t9, t128, t6 * t125);
-    let t206 = t7 * t7 * t125;
-    let t207 = t7
-        * fma(
-            t8 * t8,
-            t128,
-            fma(
-                -t9 * t9,
-                t128,
-                t6
-                    * fma(
-                        t1,
-                        fma(t3 * t5, t171, t2 * t4 * t167),
-                        t0 * fma(t3 * t4, t167, t2 * t5 * t167),
-                    ),
-            ),
-        );
-    let t208 = t1 * t37;
-    let t209 = t0 * t134;
-    let t210 = t1 * t138;
-    let t211 = t0 * t140;
-    let t212 = t9 * fma(p.i6zz, t211 - t210, p.i6xx * (t209 - t208));
-    let t213 = p.i5zz * t194;
-    let t214 = t9
-        * fma(
-            p.i6zz,
-            fma(t1, t35 - t137, t0 * (t139 - t133)),
-            p.i6xx * fma(t1, t135 - t36, t0 * (t39 - t38)),
-        );
-    let t215 = p.i5zz * t199;
-    let t216 = t9 * fma(p.i6zz, t208 + t211, p.i6xx * (t209 + t210));
-    let t217 = t2 * t5 * t7 * t8;
-    let t218 = t3 * t4 * t7 * t8;
-    let t219 = t2 * t4 * t7 * t8;
-    let t220 = t3 * t5 * t7 * t8;
-    let t221 = t8
-        * fma(p.i6zz, fma(t1, t140, t0 * t138), p.i6xx * fma(t1, t134, t0 * t37));
-    let t222 = t26 - t27;
-    let t223 = t32 + t33;
-    let t224 = t9
-        * fma(
-            p.i6zz,
-            fma(t1, fma(t3, t222, t2 * t34), t0 * fma(t3, t34, t2 * t28)),
-            p.i6xx * fma(t1, fma(t2, t223, t3 * t28), t0 * fma(t3, t223, t2 * t222)),
-        );
-    let t225 = p.i6yy * t7 * (t18 - t17);
-    let t226 = p.i6yy * t7 * t127;
-    let t227 = p.i6yy * t6 * t141;
-    let t228 = p.o6z * p.m6 * t2 * t4;
-    let t229 = fma(-2.0, t228, -2.0 * t3 * fma(-p.o6z * p.m6, t5, t77 + t84));
-    let t230 = p.o3z * fma(-2.0, t228, 2.0 * p.o6z * p.m6 * t3 * t5);
-    let t231 = t7 * t9 * t9 * t53;
-    let t232 = t7 * t8 * t8 * t53;
-    let t233 = p.i6yy * t7;
-    let t234 = fma(0.5, t143, 0.5 * t142);
-    let t235 = fma(0.5, t147, fma(0.5, t146, fma(0.5, t145, t144))) - t148;
-    let t236 = fma(0.5, t157, fma(0.5, t156, fma(0.5, t155, 0.5 * t154)));
-    let t237 = fma(0.5, t164, fma(0.5, t163, 0.5 * t162));
-    let t238 = fma(0.5, t179, fma(0.5, t178, fma(0.5, t177, t165 - t166)));
-    let t239 = fma(0.5, t192, fma(0.5, t182, fma(-0.5, t180, 0.5 * t181)));
-    let t240 = fma(0.5, t197, fma(0.5, t196, fma(0.5, t185, 0.5 * t184)));
-    let t0_f = fma(0.5, t212, fma(0.5, t195, fma(0.5, t188, 0.5 * t187)));
-    let t241 = fma(0.5, t213, t0_f);
-    let t242 = fma(0.5, t225, fma(0.5, t191, 0.5 * t190));
-    let t243 = fma(0.5, t204, fma(0.5, t202, fma(0.5, t185, 0.5 * t184)));
-    let t1_f = fma(0.5, t214, fma(0.5, t200, fma(0.5, t188, 0.5 * t187)));
-    let t244 = fma(0.5, t215, t1_f);
-    let t245 = fma(0.5, t226, fma(0.5, t191, 0.5 * t190));
-    let t2_f = fma(0.5, t215, fma(-0.5, t206, fma(0.5, t205, 0.5 * t200)));
-    let t246 = fma(0.5, t216, t2_f);
-    let t247 = fma(0.5, t226, 0.5 * t207);
-    let t248 = fma(0.5, t227, fma(0.5, t224, 0.5 * t221));
-    let t249 = fma(-0.5, t192, fma(0.5, t182, fma(0.5, t181, 0.5 * t180)));
-    let t250 = fma(-0.5, t197, fma(-0.5, t196, fma(0.5, t185, 0.5 * t184)));
-    let t3_f = fma(-0.5, t212, fma(-0.5, t195, fma(0.5, t188, 0.5 * t187)));
-    let t251 = fma(-0.5, t213, t3_f);
-    let t252 = fma(-0.5, t225, fma(0.5, t191, 0.5 * t190));
-    let t253 = fma(0.5, t230, -t79);
-    let t254 = dq5 * t6 * t7 * t45;
-    let t255 = dq6 * t7 * t7 * t167;
-    let t256 = dq2 * p.o3z * t229;
-    let t257 = fma(p.o3z * p.o6z * p.m6, t16, -t79);
-    let t258 = dq2 * t6 * t7 * t45;
-    let t259 = dq3 * t6 * t7 * t45;
-    let t260 = dq4 * t6 * t7 * t45;
-    let t261 = dq5 * t6 * t8 * t9 * t53;
-    let t262 = fma(-0.5, t233, fma(-0.5, t231, 0.5 * t232));
-    let t263 = dq6 * t262;
-    let t264 = dq2 * t7 * t7 * t167;
-    let t265 = dq3 * t7 * t7 * t167;
-    let t266 = dq4 * t7 * t7 * t167;
-    let t267 = dq5 * t262;
-    let t268 = fma(-0.5, t182, fma(-0.5, t181, fma(-0.5, t180, 0.5 * t192)));
-    let t269 = fma(-0.5, t204, fma(-0.5, t202, fma(0.5, t185, 0.5 * t184)));
-    let t4_f = fma(-0.5, t214, fma(-0.5, t200, fma(0.5, t188, 0.5 * t187)));
-    let t270 = fma(-0.5, t215, t4_f);
-    let t271 = fma(-0.5, t226, fma(0.5, t191, 0.5 * t190));
-    let t272 = dq4 * p.o4z * p.o6z * p.m6 * t4;
-    let t273 = dq2 * p.o4z * p.o6z * p.m6 * t4;
-    let t274 = dq3 * p.o4z * p.o6z * p.m6 * t4;
-    let t275 = fma(0.5, t197, fma(-0.5, t185, fma(-0.5, t184, 0.5 * t196)));
-    let t276 = fma(0.5, t204, fma(-0.5, t185, fma(-0.5, t184, 0.5 * t202)));
-    let t5_f = fma(-0.5, t215, fma(-0.5, t206, fma(-0.5, t200, 0.5 * t205)));
-    let t277 = fma(-0.5, t216, t5_f);
-    let t278 = fma(-0.5, t226, 0.5 * t207);
-    let t6_f = fma(0.5, t212, fma(-0.5, t188, fma(-0.5, t187, 0.5 * t195)));
-    let t279 = fma(0.5, t213, t6_f);
-    let t7_f = fma(0.5, t214, fma(-0.5, t188, fma(-0.5, t187, 0.5 * t200)));
-    let t280 = fma(0.5, t215, t7_f);
-    let t8_f = fma(0.5, t215, fma(0.5, t206, fma(-0.5, t205, 0.5 * t200)));
-    let t281 = fma(0.5, t216, t8_f);
-    let t282 = fma(-0.5, t227, fma(0.5, t224, 0.5 * t221));
-    let t283 = fma(0.5, t233, fma(-0.5, t231, 0.5 * t232));
-    let t284 = dq6 * t283;
-    let t285 = t165 - t166;
-    let t286 = fma(-0.5, t191, fma(-0.5, t190, 0.5 * t225));
-    let t287 = fma(-0.5, t191, fma(-0.5, t190, 0.5 * t226));
-    let t288 = fma(-0.5, t207, 0.5 * t226);
-    let t289 = fma(-0.5, t224, fma(-0.5, t221, 0.5 * t227));
-    let t290 = fma(-0.5, t233, fma(-0.5, t232, 0.5 * t231));
-    let t291 = dq5 * t290;
-    let t9_f = fma(dq5, t237, fma(dq4, t236, fma(dq3, t235, dq2 * t234)));
-    let t10_f = fma(
-        dq4,
-        t240,
-        fma(
-            dq3,
-            t239,
-            fma(
-                dq2,
-                fma(
-                    t0,
-                    fma(
-                        p.o2y * p.m2,
-                        p.c2z,
-                        fma(p.o3z, fma(p.o2y, t102, fma(p.o3y, t102, t103)), t110 + t115),
-                    ),
-                    -t180,
-                ),
-                dq1 * t234,
-            ),
-        ),
-    );
-    let t11_f = fma(dq4, t243, fma(dq3, t181 + t182, fma(dq2, t239, dq1 * t235)));
-    let t12_f = fma(
-        dq4,
-        fma(
-            p.o6z * p.m6,
-            fma(t0, fma(-t2 * t5, t22, t131), t203),
-            t7 * fma(t6, fma(t1, fma(t3 * t4, t63, -t120), t198), t201),
-        ),
-        fma(dq3, t243, fma(dq2, t240, dq1 * t236)),
-    );
-    let t13_f = fma(dq4, t246, fma(dq3, t244, fma(dq2, t241, dq1 * t237)));
-    let t14_f = fma(dq4, t247, fma(dq3, t245, fma(dq2, t242, dq1 * t238)));
-    let t15_f = fma(
-        fma(dq6, t247, fma(dq5, t246, t12_f)),
+    let t1 = q3.cos();
+    let t2 = q3.sin();
+    let t3 = q4.cos();
+    let t4 = q4.sin();
+    let t5 = q5.cos();
+    let t6 = q5.sin();
+    let t7 = q6.cos();
+    let t8 = q6.sin();
+    let t9 = -q2.sin();
+    let t10 = t0;
+    let t11 = -t0;
+    let t12 = t1 * t9;
+    let t13 = t2 * t9;
+    let t14 = fma(-t2, t10, t12);
+    let t15 = fma(t1, t10, t13);
+    let t16 = p.o3z * t10;
+    let t17 = p.o2y + p.o3y;
+    let t18 = fma(t1, t11, -t13);
+    let t19 = fma(t2, t11, t12);
+    let t20 = p.o3z * t9;
+    let t21 = fma(-t3, t15, -t4 * t14);
+    let t22 = fma(-t4, t15, t3 * t14);
+    let t23 = fma(p.o4z, t15, t16);
+    let t24 = fma(-t3, t19, -t4 * t18);
+    let t25 = fma(-t4, t19, t3 * t18);
+    let t26 = fma(p.o4z, t19, t20);
+    let t27 = t5 * t21;
+    let t28 = -t6 * t21;
+    let t29 = t6;
+    let t30 = t5;
+    let t31 = p.o5y + t17;
+    let t32 = t5 * t24;
+    let t33 = -t6 * t24;
+    let t34 = fma(-t8, t22, t7 * t27);
+    let t35 = fma(t7, t22, t8 * t27);
+    let t36 = fma(p.o6z, t22, t23);
+    let t37 = t7 * t29;
+    let t38 = t8 * t29;
+    let t39 = fma(-t8, t25, t7 * t32);
+    let t40 = fma(t7, t25, t8 * t32);
+    let t41 = fma(p.o6z, t25, t26);
+    let t42 = -dq1;
+    let t43 = p.c2z * t10;
+    let t44 = p.c2z * t9;
+    let t45 = fma(p.i2zz * t9, t10, p.i2xx * t9 * t11);
+    let t46 = p.m2 * t43;
+    let t47 = -p.o2y * t46;
+    let t48 = fma(-t44, t46, t45);
+    let t49 = dq1 * t43;
+    let t50 = -dq2 * t43;
+    let t51 = p.m2 * t49;
+    let t52 = p.m2 * t50;
+    let t53 = p.m2 * fma(t44, t50, fma(p.o2y, t49, t43 * fma(-dq1, p.o2y, dq2 * t44)));
+    let t54 = -t20;
+    let t55 = dq2 + dq3;
+    let t56 = dq3 * t54;
+    let t57 = dq3 * t16;
+    let t58 = fma(t16, t55, -t57);
+    let t59 = dq1 * t54;
+    let t60 = fma(-t54, t55, t56);
+    let t61 = fma(p.c3z, t15, t16);
+    let t62 = fma(p.c3z, t19, t20);
+    let t63 = fma(p.i3zz * t15, t19, p.i3xx * t14 * t18);
+    let t64 = p.m3 * t61;
+    let t65 = p.m3 * t17;
+    let t66 = p.m3 * t62;
+    let t67 = -t17 * t64;
+    let t68 = fma(-t62, t64, t63);
+    let t69 = dq1 * t17;
+    let t70 = fma(t55, t62, t56) - t69;
+    let t71 = dq1 * t61;
+    let t72 = fma(-t55, t61, t57);
+    let t73 = p.m3 * t71;
+    let t74 = p.m3 * t72;
+    let t75 = p.m3 * fma(t62, t72, fma(t17, t71, t61 * t70));
+    let t76 = -t26;
+    let t77 = dq4 + t55;
+    let t78 = fma(dq4, t76, t56);
+    let t79 = fma(dq4, t23, t57);
+    let t80 = t23 * t77;
+    let t81 = t80 - t79;
+    let t82 = dq1 * t76;
+    let t83 = fma(-t76, t77, t78);
+    let t84 = fma(p.i4zz * t22, t25, p.i4xx * t21 * t24);
+    let t85 = p.m4 * t23;
+    let t86 = p.m4 * t17;
+    let t87 = p.m4 * t26;
+    let t88 = -t17 * t85;
+    let t89 = fma(-t26, t85, t84);
+    let t90 = t26 * t77;
+    let t91 = t78 - t69 + t90;
+    let t92 = dq1 * t23;
+    let t93 = t79 - t80;
+    let t94 = p.m4 * t92;
+    let t95 = p.m4 * t93;
+    let t96 = p.m4 * fma(t26, t93, fma(t17, t92, t23 * t91));
+    let t97 = t25 * t31;
+    let t98 = fma(-t23, t25, t22 * t26);
+    let t99 = -t22 * t31;
+    let t100 = dq5 * t22;
+    let t101 = fma(dq5, t25, dq1);
+    let t102 = fma(dq5, t97, t78);
+    let t103 = dq5 * t98;
+    let t104 = fma(dq5, t99, t79);
+    let t105 = t25 * t77;
+    let t106 = fma(-t25, t100, t22 * t101);
+    let t107 = -t22 * t77;
+    let t108 = fma(t25, t103, fma(-t98, t101, t77 * t99));
+    let t109 = fma(-t25, t102, fma(t22, t104, fma(-t99, t100, t97 * t101)));
+    let t110 = fma(-t22, t103, fma(-t77, t97, t98 * t100));
+    let t111 = fma(p.i5zz * t22, t22, fma(p.i5yy * t28, t28, p.i5xx * t27 * t27));
+    let t112 = fma(p.i5yy * t28, t30, p.i5xx * t27 * t29);
+    let t113 = fma(p.i5zz * t22, t25, fma(p.i5yy * t28, t33, p.i5xx * t27 * t32));
+    let t114 = fma(p.i5yy * t30, t30, p.i5xx * t29 * t29);
+    let t115 = fma(p.i5yy * t30, t33, p.i5xx * t29 * t32);
+    let t116 = fma(p.i5zz * t25, t25, fma(p.i5yy * t33, t33, p.i5xx * t32 * t32));
+    let t117 = p.m5 * t23;
+    let t118 = p.m5 * t31;
+    let t119 = p.m5 * t26;
+    let t120 = t31 * t31;
+    let t121 = p.m5 * (fma(t26, t26, t23 * t23) + t120);
+    let t122 = fma(-t23, t117, t111) + t121;
+    let t123 = fma(-t31, t117, t112);
+    let t124 = fma(-t26, t117, t113);
+    let t125 = fma(-t31, t118, t114 + t121);
+    let t126 = fma(-t26, t118, t115);
+    let t127 = fma(-t26, t119, t116 + t121);
+    let t128 = fma(-t31, t101, t90 + t102);
+    let t129 = fma(-t26, t100, fma(t23, t101, t103));
+    let t130 = fma(t31, t100, t104 - t80);
+    let t131 = t100 * t115;
+    let t132 = p.m5 * t128;
+    let t133 = p.m5 * t129;
+    let t134 = p.m5 * t130;
+    let t135 = p.m5 * fma(t26, t130, fma(t31, t129, t23 * t128));
+    let t136 = fma(-t30, t41, t31 * t33);
+    let t137 = fma(-t33, t36, t28 * t41);
+    let t138 = fma(-t28, t31, t30 * t36);
+    let t139 = fma(dq6, t28, t100);
+    let t140 = fma(dq6, t30, t77);
+    let t141 = fma(dq6, t33, t101);
+    let t142 = fma(dq6, t136, t102);
+    let t143 = fma(dq6, t137, t103);
+    let t144 = fma(dq6, t138, t104);
+    let t145 = fma(-t30, t141, t33 * t140);
+    let t146 = fma(-t33, t139, t28 * t141);
+    let t147 = fma(-t28, t140, t30 * t139);
+    let t148 = fma(-t30, t144, fma(t33, t143, fma(-t137, t141, t138 * t140)));
+    let t149 = fma(-t33, t142, fma(t28, t144, fma(-t138, t139, t136 * t141)));
+    let t150 = fma(-t28, t143, fma(t30, t142, fma(-t136, t140, t137 * t139)));
+    let t151 = fma(p.i6zz * t35, t35, fma(p.i6yy * t28, t28, p.i6xx * t34 * t34));
+    let t152 = fma(p.i6zz * t35, t38, fma(p.i6yy * t28, t30, p.i6xx * t34 * t37));
+    let t153 = fma(p.i6zz * t35, t40, fma(p.i6yy * t28, t33, p.i6xx * t34 * t39));
+    let t154 = fma(p.i6zz * t38, t38, fma(p.i6yy * t30, t30, p.i6xx * t37 * t37));
+    let t155 = fma(p.i6zz * t38, t40, fma(p.i6yy * t30, t33, p.i6xx * t37 * t39));
+    let t156 = fma(p.i6zz * t40, t40, fma(p.i6yy * t33, t33, p.i6xx * t39 * t39));
+    let t157 = p.m6 * t36;
+    let t158 = p.m6 * t31;
+    let t159 = p.m6 * t41;
+    let t160 = p.m6 * fma(t41, t41, fma(t36, t36, t120));
+    let t161 = fma(-t36, t157, t151) + t160;
+    let t162 = fma(-t31, t157, t152);
+    let t163 = fma(-t41, t157, t153);
+    let t164 = fma(-t31, t158, t154 + t160);
+    let t165 = fma(-t41, t158, t155);
+    let t166 = fma(-t41, t159, t156 + t160);
+    let t167 = fma(-t31, t141, fma(t41, t140, t142));
+    let t168 = fma(-t41, t139, fma(t36, t141, t143));
+    let t169 = fma(-t36, t140, fma(t31, t139, t144));
+    let t170 = t140 * t153;
+    let t171 = t141 * t152;
+    let t172 = t139 * t155;
+    let t173 = p.m6 * t167;
+    let t174 = p.m6 * t168;
+    let t175 = p.m6 * t169;
+    let t176 = p.m6 * fma(t41, t169, fma(t31, t168, t36 * t167));
+    let t0_f = fma(-t141, t154, fma(t140, t155, fma(-t139, t153, t141 * t151)));
+    let t177 = fma(-t36, t174, fma(-t31, t173, t0_f));
+    let t1_f = fma(-t141, t155, fma(t140, t156, fma(-t140, t151, t139 * t152)));
+    let t178 = fma(-t36, t175, fma(-t41, t173, t1_f));
+    let t179 = fma(-2.0 * t31, t174, fma(2.0, t176, fma(-2.0, t172, 2.0 * t171)));
+    let t2_f = fma(-t139, t156, fma(t141, t153, fma(-t140, t152, t139 * t154)));
+    let t180 = fma(-t31, t175, fma(-t41, t174, t2_f));
+    let t181 = fma(-2.0 * t41, t175, fma(2.0, t176, fma(-2.0, t170, 2.0 * t172)));
+    let t3_f = fma(t144, t158, fma(t141, t163, fma(t140, t162, t139 * t161)));
+    let t182 = fma(-t143, t159, t3_f);
+    let t4_f = fma(t142, t159, fma(t141, t165, fma(t140, t164, t139 * t162)));
+    let t183 = fma(-t144, t157, t4_f);
+    let t5_f = fma(t143, t157, fma(t141, t166, fma(t140, t165, t139 * t163)));
+    let t184 = fma(-t142, t158, t5_f);
+    let t185 = fma(t140, t159, fma(-t141, t158, p.m6 * t142));
+    let t186 = fma(t141, t157, fma(-t139, t159, p.m6 * t143));
+    let t187 = fma(t139, t158, fma(-t140, t157, p.m6 * t144));
+    let t6_f = fma(t138, t158, fma(t33, t163, fma(t30, t162, t28 * t161)));
+    let t188 = fma(-t137, t159, t6_f);
+    let t189 = fma(t30, t159, fma(-t33, t158, p.m6 * t136));
+    let t190 = fma(t33, t157, fma(-t28, t159, p.m6 * t137));
+    let t191 = fma(t28, t158, fma(-t30, t157, p.m6 * t138));
+    let t192 = t28 * fma(-2.0 * t36, t173, fma(2.0, t176, fma(-2.0, t171, 2.0 * t170)));
+    let t193 = t30 * t177;
+    let t194 = t33 * t178;
+    let t195 = t28 * t177;
+    let t196 = t30 * t179;
+    let t197 = t33 * t180;
+    let t198 = t28 * t178;
+    let t199 = t30 * t180;
+    let t200 = t33 * t181;
+    let t201 = t138 * t174;
+    let t202 = t137 * t175;
+    let t203 = t136 * t175;
+    let t204 = t138 * t173;
+    let t205 = t137 * t173;
+    let t206 = t136 * t174;
+    let t207 = t33 * t174;
+    let t208 = t30 * t175;
+    let t209 = t28 * t175;
+    let t210 = t33 * t173;
+    let t211 = t30 * t173;
+    let t212 = t28 * t174;
+    let t213 = t30 * t184;
+    let t214 = t33 * t183;
+    let t215 = t33 * t182;
+    let t216 = t28 * t184;
+    let t217 = t28 * t183;
+    let t218 = t30 * t182;
+    let t219 = t137 * t187;
+    let t220 = t138 * t186;
+    let t221 = t138 * t185;
+    let t222 = t136 * t187;
+    let t223 = t136 * t186;
+    let t224 = t137 * t185;
+    let t225 = t30 * t187;
+    let t226 = t33 * t186;
+    let t227 = t33 * t185;
+    let t228 = t28 * t187;
+    let t229 = t28 * t186;
+    let t230 = t30 * t185;
+    let t7_f = fma(t148, t159, fma(t147, t165, fma(t146, t164, t145 * t162)));
+    let t8_f = fma(0.5, t196, fma(0.5, t195, fma(-t150, t157, t7_f)));
+    let t9_f = fma(-0.5, t204, fma(0.5, t203, fma(0.5, t197, t8_f)));
+    let t10_f = fma(0.5, t221, fma(-0.5, t216, fma(0.5, t215, t9_f)));
+    let t231 = fma(-0.5, t222, t10_f);
+    let t11_f = fma(t149, t157, fma(t147, t166, fma(t146, t165, t145 * t163)));
+    let t12_f = fma(0.5, t199, fma(0.5, t198, fma(-t148, t158, t11_f)));
+    let t13_f = fma(-0.5, t206, fma(0.5, t205, fma(0.5, t200, t12_f)));
+    let t14_f = fma(0.5, t223, fma(-0.5, t218, fma(0.5, t217, t13_f)));
+    let t232 = fma(-0.5, t224, t14_f);
+    let t15_f = fma(-0.5, t207, fma(t146, t159, fma(-t147, t158, p.m6 * t148)));
+    let t233 = fma(-0.5, t226, fma(0.5, t225, fma(0.5, t208, t15_f)));
+    let t16_f = fma(-0.5, t211, fma(t145, t158, fma(-t146, t157, p.m6 * t150)));
+    let t234 = fma(-0.5, t230, fma(0.5, t229, fma(0.5, t212, t16_f)));
+    let t17_f = fma(0.5, t203, fma(0.5, t197, fma(0.5, t196, 0.5 * t195)));
+    let t18_f = fma(0.5, t216, fma(-0.5, t215, fma(-0.5, t204, t17_f)));
+    let t235 = fma(0.5, t222, fma(-0.5, t221, t18_f));
+    let t19_f = fma(0.5, t205, fma(0.5, t200, fma(0.5, t199, 0.5 * t198)));
+    let t20_f = fma(0.5, t218, fma(-0.5, t217, fma(-0.5, t206, t19_f)));
+    let t236 = fma(0.5, t224, fma(-0.5, t223, t20_f));
+    let t237 = fma(0.5, t226, fma(-0.5, t225, fma(-0.5, t207, 0.5 * t208)));
+    let t238 = fma(0.5, t230, fma(-0.5, t229, fma(-0.5, t211, 0.5 * t212)));
+    let t239 = p.m5 + p.m6;
+    let t240 = t117 + t157;
+    let t241 = t118 + t158;
+    let t242 = t119 + t159;
+    let t243 = t123 + t162;
+    let t244 = t124 + t163;
+    let t245 = t126 + t165;
+    let t246 = t132 + t173;
+    let t247 = t133 + t174;
+    let t248 = t134 + t175;
+    let t21_f = fma(-t100, t116, fma(t101, t113, fma(-t77, t112, t100 * t114)));
+    let t249 = fma(-t31, t134, fma(-t26, t133, t21_f)) + t180;
+    let t250 = fma(-2.0 * t26, t134, fma(2.0, t135, fma(-2.0 * t77, t113, 2.0 * t131)))
+        + t181;
+    let t22_f = fma(t104, t118, fma(t101, t124, fma(t77, t123, t100 * t122)));
+    let t251 = fma(-t103, t119, t22_f) + t182;
+    let t252 = fma(t77, t119, fma(-t101, t118, p.m5 * t102)) + t185;
+    let t253 = fma(t101, t117, fma(-t100, t119, p.m5 * t103)) + t186;
+    let t254 = fma(t100, t118, fma(-t77, t117, p.m5 * t104)) + t187;
+    let t255 = fma(-t25, t241, t97 * t239);
+    let t256 = fma(t25, t240, fma(-t22, t242, t98 * t239));
+    let t257 = fma(t22, t241, t99 * t239);
+    let t23_f = fma(-t101, t114, fma(t77, t115, fma(-t100, t113, t101 * t111)));
+    let t258 = t22 * (fma(-t23, t133, fma(-t31, t132, t23_f)) + t177);
+    let t259 = t25 * t249;
+    let t24_f = fma(-t101, t115, fma(t77, t116, fma(-t77, t111, t100 * t112)));
+    let t260 = t22 * (fma(-t23, t134, fma(-t26, t132, t24_f)) + t178);
+    let t261 = t25 * t250;
+    let t262 = t97 * t248;
+    let t263 = t99 * t246;
+    let t264 = t98 * t246;
+    let t265 = t97 * t247;
+    let t266 = t25 * t247;
+    let t267 = t22 * t247;
+    let t268 = t25 * t251;
+    let t25_f = fma(t103, t117, fma(t101, t127, fma(t77, t126, t100 * t124)));
+    let t269 = t22 * (fma(-t102, t118, t25_f) + t184);
+    let t26_f = fma(t102, t119, fma(t101, t126, fma(t77, t125, t100 * t123)));
+    let t270 = t22 * (fma(-t104, t117, t26_f) + t183);
+    let t271 = t99 * t252;
+    let t272 = t97 * t254;
+    let t273 = t97 * t253;
+    let t274 = t98 * t252;
+    let t275 = t25 * t253;
+    let t276 = t22 * t253;
+    let t27_f = fma(t108, t242, fma(t107, t245, fma(t106, t125 + t164, t105 * t243)));
+    let t28_f = fma(0.5, t259, fma(0.5, t258, fma(-t110, t240, t27_f)));
+    let t29_f = fma(0.5, t268, fma(-0.5, t263, fma(0.5, t262, t28_f)));
+    let t277 = fma(-0.5, t272, fma(0.5, t271, fma(-0.5, t269, t29_f)));
+    let t30_f = fma(-0.5, t266, fma(t106, t242, fma(-t107, t241, t108 * t239)));
+    let t278 = fma(-0.5, t275, t30_f);
+    let t31_f = fma(0.5, t267, fma(t105, t241, fma(-t106, t240, t110 * t239)));
+    let t279 = fma(0.5, t276, t31_f);
+    let t32_f = fma(-0.5, t263, fma(0.5, t262, fma(0.5, t259, 0.5 * t258)));
+    let t33_f = fma(-0.5, t271, fma(0.5, t269, fma(-0.5, t268, t32_f)));
+    let t280 = fma(0.5, t272, t33_f);
+    let t281 = fma(-0.5, t266, 0.5 * t275);
+    let t282 = fma(-0.5, t276, 0.5 * t267);
+    let t283 = p.m4 + t239;
+    let t284 = t85 + t240;
+    let t285 = t86 + t241;
+    let t286 = t87 + t242;
+    let t287 = t88 + t243;
+    let t288 = t89 + t244;
+    let t289 = fma(p.m4, t91, t246);
+    let t290 = t94 + t247;
+    let t291 = t95 + t248;
+    let t292 = fma(-2.0 * t17, t94, 2.0 * t96)
+        + (fma(-2.0 * t31, t133, fma(2.0, t135, fma(-2.0, t131, 2.0 * t101 * t112)))
+            + t179);
+    let t293 = fma(-t17, t95, fma(-t26, t94, dq1 * t84)) + t249;
+    let t294 = fma(t79, t86, fma(dq1, t89, t77 * t88)) + t251;
+    let t295 = fma(t77, t87, fma(-dq1, t86, p.m4 * t78)) + t252;
+    let t296 = fma(dq1, t85, t253);
+    let t297 = fma(-t77, t85, p.m4 * t79) + t254;
+    let t298 = fma(t76, t283, t286);
+    let t299 = fma(t23, t283, -t284);
+    let t300 = t76 * t291;
+    let t301 = t23 * t289;
+    let t302 = t76 * t290;
+    let t303 = t23 * t295;
+    let t304 = t76 * t297;
+    let t305 = t76 * t296;
+    let t34_f = fma(-t83, t284, fma(t81, t286, fma(t42, t287, 0.5 * t292)));
+    let t35_f = fma(0.5, t303, fma(-0.5, t301, fma(0.5, t300, t34_f)));
+    let t306 = fma(-0.5, t304, t35_f);
+    let t36_f = fma(-0.5, t303, fma(-0.5, t301, fma(0.5, t300, 0.5 * t292)));
+    let t307 = fma(0.5, t304, t36_f);
+    let t308 = fma(-0.5, t297, 0.5 * t291);
+    let t309 = fma(-0.5, t289, 0.5 * t295);
+    let t310 = p.m3 + t283;
+    let t311 = t64 + t284;
+    let t312 = t65 + t285;
+    let t313 = t66 + t286;
+    let t314 = t67 + t287;
+    let t315 = t68 + t288;
+    let t316 = fma(p.m3, t70, t289);
+    let t317 = t74 + t291;
+    let t318 = fma(-2.0 * t17, t73, 2.0 * t75) + t292;
+    let t319 = fma(-t17, t74, fma(-t62, t73, dq1 * t63)) + t293;
+    let t320 = fma(t57, t65, fma(dq1, t68, t55 * t67)) + t294;
+    let t321 = fma(t55, t66, fma(-dq1, t65, p.m3 * t56)) + t295;
+    let t322 = fma(-t55, t64, p.m3 * t57) + t297;
+    let t323 = t54 * t317;
+    let t324 = t16 * t316;
+    let t325 = t54 * (t73 + t290);
+    let t326 = t16 * t321;
+    let t327 = t54 * t322;
+    let t328 = t54 * fma(dq1, t64, t296);
+    let t37_f = fma(-0.5, t326, fma(-0.5, t324, fma(0.5, t323, 0.5 * t318)));
+    let t329 = fma(0.5, t327, t37_f);
+    let t330 = fma(-p.o2y, t52, fma(-t44, t51, dq1 * t45)) + t319;
+    let t331 = fma(dq1, t48, dq2 * t47) + t320;
+    let t332 = t42 * fma(t16, t312, t314);
+    let t333 = t42 * fma(t23, t285, t287);
+    let t334 = t42
+        * fma(-t98, t242, fma(t99, t241, fma(t25, t244, t22 * (t122 + t161))));
+    let t335 = t42 * t188;
+    let t38_f = fma(t59, t311, fma(t42, t315, fma(-0.5, t320, 0.5 * t319)));
+    let t39_f = fma(t82, t284, fma(t42, t288, fma(-0.5, t294, 0.5 * t293)));
+    let t40_f = fma(t109, t240, fma(t107, t127 + t166, fma(t106, t245, t105 * t244)));
+    let t41_f = fma(0.5, t261, fma(0.5, t260, fma(-t108, t241, t40_f)));
+    let t42_f = fma(0.5, t270, fma(-0.5, t265, fma(0.5, t264, t41_f)));
+    let t43_f = fma(
+        fma(0.5, t305, fma(-0.5, t302, fma(-t81, t285, t39_f))),
         v[3],
         fma(
-            fma(dq6, t245, fma(dq5, t244, t11_f)),
-            v[2],
-            fma(fma(dq6, t242, fma(dq5, t241, t10_f)), v[1], fma(dq6, t238, t9_f) * v[0]),
-        ),
-    );
-    let t16_f = fma(
-        dq5,
-        t251,
-        fma(dq4, t250, fma(dq3, t249, dq1 * fma(-0.5, t143, -0.5 * t142))),
-    );
-    let t17_f = fma(0.5, t256, fma(dq1, t249, fma(0.5, t255, t254)));
-    let t18_f = fma(dq2, t253, fma(dq1, t250, fma(0.5, t255, t254)));
-    let t19_f = fma(
-        fma(dq4 * p.o6z * p.m6, fma(-p.o4z, t4, p.o3z * t16), fma(dq3, t257, t18_f)),
-        v[3],
-        fma(
-            fma(
-                dq4,
-                t257,
-                fma(
-                    dq3,
-                    fma(
-                        -p.o3z * p.o4z * t3,
-                        t83,
-                        p.o3z * fma(-p.m3 * p.c3z, t3, p.o6z * p.m6 * t16),
-                    ),
-                    t17_f,
-                ),
-            ),
+            fma(0.5, t328, fma(-0.5, t325, fma(-t58, t312, t38_f))),
             v[2],
             fma(
-                fma(0.5, t255, fma(dq4, t253, 0.5 * dq3 * p.o3z * t229) + t254),
+                fma(t42, t48 + t315, fma(-0.5, t331, 0.5 * t330)),
                 v[1],
-                fma(dq6, t252, t16_f) * v[0],
+                (0.5
+                    * (fma(-2.0 * t44, t52, fma(-2.0 * dq2, t45, 2.0 * t53))
+                        + (fma(-2.0 * t62, t74, fma(-2.0 * t55, t63, 2.0 * t75))
+                            + (fma(-2.0 * t26, t95, fma(-2.0 * t77, t84, 2.0 * t96))
+                                + t250)))) * v[0],
             ),
         ),
     );
-    let t20_f = fma(
-        dq5,
-        t270,
-        fma(
-            dq4,
-            t269,
-            fma(
-                dq2,
-                t268,
-                dq1 * fma(-0.5, t147, fma(-0.5, t146, fma(-0.5, t145, t148 - t144))),
-            ),
-        ),
-    );
-    let t21_f = fma(
-        fma(dq1, t269, fma(0.5, t255, t254) - t272) - t273 - t274,
+    let t44_f = fma(-t60, t311, fma(t58, t313, fma(t42, t314, 0.5 * t318)));
+    let t45_f = fma(0.5, t326, fma(-0.5, t324, fma(0.5, t323, t44_f)));
+    let t46_f = fma(
+        t306,
         v[3],
         fma(
-            fma(0.5, t255, t254) - t272,
+            fma(-0.5, t327, t45_f),
             v[2],
             fma(
-                fma(dq1, t268, fma(-0.5, t256, fma(0.5, t255, t254))) - t272,
+                fma(0.5, fma(-2.0 * p.o2y, t51, 2.0 * t53) + t318, t42 * (t47 + t314)),
                 v[1],
-                fma(dq6, t271, t20_f) * v[0],
+                fma(0.5, t331, 0.5 * t330) * v[0],
             ),
         ),
     );
-    let t22_f = fma(
-        dq5,
-        t277,
+    let t47_f = fma(
+        t54,
+        fma(-0.5, t322, 0.5 * t317),
+        fma(t60, fma(t16, t310, -t311), fma(t58, fma(t54, t310, t313), t329 + t332)),
+    );
+    let t48_f = fma(
         fma(
-            dq3,
-            t276,
-            fma(
-                dq2,
-                t275,
-                dq1 * fma(-0.5, t157, fma(-0.5, t156, fma(-0.5, t155, -0.5 * t154))),
-            ),
+            t16,
+            fma(t42, t285, fma(-0.5, t295, fma(-0.5, t289, t83 * t283))),
+            fma(t54, fma(t81, t283, fma(0.5, t297, 0.5 * t291)), t306),
         ),
-    );
-    let t23_f = fma(
-        fma(0.5, t255, t254),
         v[3],
         fma(
-            fma(dq1, t276, fma(0.5, t255, t254) + t273 + t274),
+            fma(t16, fma(-0.5, t316, 0.5 * t321), t47_f),
             v[2],
             fma(
-                fma(
-                    dq2,
-                    fma(-0.5, t230, t79),
-                    fma(dq1, t275, fma(0.5, t255, t254) + t274),
-                ),
+                t329 + t332,
                 v[1],
-                fma(dq6, t278, t22_f) * v[0],
+                fma(-0.5, t328, fma(-0.5, t325, fma(0.5, t320, 0.5 * t319))) * v[0],
             ),
         ),
     );
-    let t24_f = fma(
-        dq4,
-        t281,
-        fma(
-            dq3,
-            t280,
-            fma(dq2, t279, dq1 * fma(-0.5, t164, fma(-0.5, t163, -0.5 * t162))),
-        ),
-    );
-    let t25_f = fma(dq4, t283, fma(dq3, t283, fma(dq2, t283, dq1 * t282)));
-    let t26_f = fma(
-        fma(dq1, t281, t284 - t258 - t259 - t260),
+    let t49_f = fma(t54, t308, fma(t60, t299, fma(t58, t298, t307 + t333)));
+    let t50_f = fma(t76, t308, fma(t83, t299, fma(t81, t298, t307 + t333)));
+    let t51_f = fma(
+        fma(t23, t309, t50_f),
         v[3],
         fma(
-            fma(dq1, t280, t284 - t258 - t259 - t260),
+            fma(t16, t309, t49_f),
             v[2],
             fma(
-                fma(dq1, t279, -t258) - t259 - t260 + t284,
+                t307 + t333,
                 v[1],
-                fma(dq6, t282, t24_f) * v[0],
+                fma(-0.5, t305, fma(-0.5, t302, fma(0.5, t294, 0.5 * t293))) * v[0],
             ),
         ),
     );
-    let t27_f = fma(
-        dq4,
-        t288,
-        fma(
-            dq3,
-            t287,
-            fma(
-                dq2,
-                t286,
-                dq1 * fma(-0.5, t179, fma(-0.5, t178, fma(-0.5, t177, t166 - t165))),
-            ),
-        ),
+    let t52_f = fma(-0.5, t265, fma(0.5, t264, fma(0.5, t261, 0.5 * t260)));
+    let t53_f = fma(t60, t257, fma(t59, t256, fma(t58, t255, t280 + t334)));
+    let t54_f = fma(t83, t257, fma(t82, t256, fma(t81, t255, t280 + t334)));
+    let t55_f = fma(t150, t158, fma(t147, t163, fma(t146, t162, t145 * t161)));
+    let t56_f = fma(0.5, t193, fma(0.5, t192, fma(-t149, t159, t55_f)));
+    let t57_f = fma(-0.5, t202, fma(0.5, t201, fma(0.5, t194, t56_f)));
+    let t58_f = fma(0.5, t219, fma(-0.5, t214, fma(0.5, t213, t57_f)));
+    let t59_f = fma(-0.5, t209, fma(t147, t157, fma(-t145, t159, p.m6 * t149)));
+    let t60_f = fma(
+        t98,
+        fma(-0.5, t228, fma(0.5, t227, fma(0.5, t210, t59_f))),
+        fma(t97, t233, fma(t25, t232, t22 * fma(-0.5, t220, t58_f))),
     );
-    let t28_f = fma(-0.5, t266, fma(-0.5, t265, fma(-0.5, t264, t291)));
-    let t29_f = fma(-0.5, t266, fma(-0.5, t265, fma(-0.5, t264, t291)));
-    let t30_f = fma(dq4, t290, fma(dq3, t290, fma(dq2, t290, dq1 * t289)));
-    let t31_f = fma(
-        fma(dq1, t288, t29_f),
+    let t61_f = fma(
+        fma(t23, t282, fma(t76, t281, t54_f)),
         v[3],
         fma(
-            fma(dq1, t287, t28_f),
+            fma(t16, t282, fma(t54, t281, t53_f)),
             v[2],
             fma(
-                fma(-0.5, t266, fma(-0.5, t265, fma(-0.5, t264, dq1 * t286))) + t291,
+                t280 + t334,
                 v[1],
-                fma(dq5, t289, t27_f) * v[0],
+                fma(0.5, t274, fma(-0.5, t273, fma(-0.5, t270, t52_f))) * v[0],
             ),
+        ),
+    );
+    let t62_f = fma(t60, t191, fma(t59, t190, fma(t58, t189, t235 + t335)));
+    let t63_f = fma(t83, t191, fma(t82, t190, fma(t81, t189, t235 + t335)));
+    let t64_f = fma(t136, t159, fma(t33, t165, fma(t30, t164, t28 * t162)));
+    let t65_f = fma(t137, t157, fma(t33, t166, fma(t30, t165, t28 * t163)));
+    let t66_f = fma(0.5, t201, fma(0.5, t194, fma(0.5, t193, 0.5 * t192)));
+    let t67_f = fma(0.5, t214, fma(-0.5, t213, fma(-0.5, t202, t66_f)));
+    let t68_f = fma(
+        t108,
+        t189,
+        fma(
+            t107,
+            fma(-t136, t158, t65_f),
+            fma(t106, fma(-t138, t157, t64_f), t105 * t188),
+        ),
+    );
+    let t69_f = fma(
+        t22,
+        fma(0.5, t220, fma(-0.5, t219, t67_f)),
+        fma(t110, t191, fma(t109, t190, t68_f)),
+    );
+    let t70_f = fma(
+        t98,
+        fma(0.5, t228, fma(-0.5, t227, fma(-0.5, t209, 0.5 * t210))),
+        fma(t97, t237, fma(t25, t236, t69_f)),
+    );
+    let t71_f = fma(
+        fma(t23, t238, fma(t76, t237, t63_f)),
+        v[3],
+        fma(
+            fma(t16, t238, fma(t54, t237, t62_f)),
+            v[2],
+            fma(t235 + t335, v[1], t236 * v[0]),
         ),
     );
     [
+        fma(t232, v[5], fma(fma(-0.5, t274, fma(0.5, t273, t42_f)), v[4], t43_f)),
+        fma(t231, v[5], fma(t277, v[4], t46_f)),
         fma(
-            fma(dq5, t248, t14_f),
+            fma(t16, t234, fma(t54, t233, t231)),
             v[5],
-            fma(
-                fma(
-                    dq6,
-                    t248,
-                    fma(
-                        dq5 * t9,
-                        fma(
-                            p.i6zz,
-                            fma(t1, t220 - t219, t0 * (-t217 - t218)),
-                            p.i6xx * fma(t1, t219 - t220, t0 * (t217 + t218)),
-                        ),
-                        t13_f,
-                    ),
-                ),
-                v[4],
-                t15_f,
-            ),
+            fma(fma(t16, t279, fma(t54, t278, t277)), v[4], t48_f),
         ),
         fma(
-            fma(0.5, t266, fma(0.5, t265, fma(0.5, t264, dq1 * t252))) + t267,
+            fma(t23, t234, fma(t76, t233, t231)),
             v[5],
-            fma(fma(dq1, t251, t258) + t259 + t260 + t261 + t263, v[4], t19_f),
+            fma(fma(t23, t279, fma(t76, t278, t277)), v[4], t51_f),
         ),
         fma(
-            fma(dq1, t271, fma(0.5, t266, fma(0.5, t265, 0.5 * t264)) + t267),
+            fma(t99, t234, t60_f),
             v[5],
-            fma(fma(dq1, t270, t258 + t259 + t260 + t261 + t263), v[4], t21_f),
+            fma(dq6 * fma(-p.i6zz * t7, t8, p.i6xx * t7 * t8), v[4], t61_f),
         ),
-        fma(
-            fma(dq1, t278, fma(0.5, t266, fma(0.5, t265, 0.5 * t264)) + t267),
-            v[5],
-            fma(fma(dq1, t277, t258 + t259 + t260 + t261 + t263), v[4], t23_f),
-        ),
-        fma(fma(dq5, t285, t25_f), v[5], fma(dq6 * t285, v[4], t26_f)),
-        fma(fma(dq5, t166 - t165, t30_f), v[4], t31_f),
+        fma(fma(t99, t238, t70_f), v[4], t71_f),
     ]
 }
 /// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
@@ -1958,306 +1486,235 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
     let q5 = q[4];
     let q6 = q[5];
     let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = t2 * t5;
-    let t11 = t3 * t4;
-    let t12 = -t10 - t11;
-    let t13 = t2 * t4;
-    let t14 = t3 * t5;
-    let t15 = t14 - t13;
-    let t16 = p.o2y + p.o3y + p.o5y;
-    let t17 = t5 * t6 * t8;
-    let t18 = t4 * t9;
-    let t19 = -t17 - t18;
-    let t20 = t4 * t6 * t8;
-    let t21 = t5 * t9;
-    let t22 = t21 - t20;
-    let t23 = p.m2 * p.c2z * p.c2z;
-    let t24 = p.o3z * t2;
-    let t25 = p.m3 * p.c3z * p.c3z;
-    let t26 = p.o4z * t5;
-    let t27 = p.i6xx * t9 * t9;
-    let t28 = p.o6z * p.o6z * p.m6;
-    let t29 = t9 * t9;
-    let t30 = p.i6zz * t9 * t9;
-    let t31 = 1.0 - t29;
-    let t32 = fma(p.i6xx, t31, p.i5xx - p.i5yy - p.i6yy + t30);
-    let t33 = t7 * t7 * t32;
-    let t34 = fma(2.0, t29, -1.0);
-    let t35 = p.i6xx * t34;
-    let t36 = fma(-2.0, t29, 1.0);
-    let t37 = p.i6zz * t36;
-    let t38 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t28 + t33 + t35 + t37;
-    let t39 = t5 * t38;
-    let t40 = p.i6zz - p.i6xx;
-    let t41 = t4 * t6 * t8 * t9 * t40;
-    let t42 = p.o4z * p.o6z * p.m6;
-    let t43 = fma(2.0, t41, t39) + t42;
-    let t44 = p.i6xx - p.i6zz;
-    let t45 = fma(2.0 * t5 * t6 * t8 * t9, t44, t4 * t38);
-    let t46 = fma(p.i6xx, t29 - 1.0, p.i5yy - p.i5xx + p.i6yy - t30);
-    let t47 = t7 * t7 * t46;
-    let t48 = p.i6xx * t36;
-    let t49 = p.i6zz * t34;
-    let t50 = p.i4xx - p.i4zz + p.i5xx - p.i5zz + t28 + t47 + t48 + t49;
-    let t51 = t5 * t50;
-    let t52 = t4 * t6 * t8 * t9 * t44;
-    let t53 = -p.m4 - p.m5 - p.m6;
-    let t54 = p.o4z * p.o4z * t53;
-    let t55 = p.m3 * p.c3z;
-    let t56 = fma(p.o4z, t53, -t55);
-    let t57 = p.o4z * p.o6z * p.m6 * t4;
-    let t58 = fma(t6 * t8 * t9, t40, t57);
-    let t59 = p.m4 + p.m5 + p.m6;
-    let t60 = p.o4z * t59;
-    let t61 = p.o4z * p.o4z * t59;
-    let t62 = p.o3z * p.o6z * p.m6 * t4;
-    let t63 = p.o6z * p.m6 * (-p.o4z - t24);
-    let t64 = t5 * t5;
-    let t65 = p.m3 + p.m4 + p.m5 + p.m6;
-    let t66 = p.o3y * t65;
-    let t67 = p.m5 + p.m6;
-    let t68 = p.o5y * t67;
-    let t69 = p.o3z * t65;
-    let t70 = p.i6zz * t31;
-    let t71 = -p.o2y - p.o3y - p.o5y;
+    let t1 = q3.cos();
+    let t2 = q3.sin();
+    let t3 = q4.cos();
+    let t4 = q4.sin();
+    let t5 = q5.cos();
+    let t6 = q5.sin();
+    let t7 = q6.cos();
+    let t8 = q6.sin();
+    let t9 = -q2.sin();
+    let t10 = t0;
+    let t11 = -t0;
+    let t12 = t1 * t9;
+    let t13 = t2 * t9;
+    let t14 = fma(-t2, t10, t12);
+    let t15 = fma(t1, t10, t13);
+    let t16 = p.o3z * t10;
+    let t17 = p.o2y + p.o3y;
+    let t18 = fma(t1, t11, -t13);
+    let t19 = fma(t2, t11, t12);
+    let t20 = p.o3z * t9;
+    let t21 = fma(-t3, t15, -t4 * t14);
+    let t22 = fma(-t4, t15, t3 * t14);
+    let t23 = fma(p.o4z, t15, t16);
+    let t24 = fma(-t3, t19, -t4 * t18);
+    let t25 = fma(-t4, t19, t3 * t18);
+    let t26 = fma(p.o4z, t19, t20);
+    let t27 = t5 * t21;
+    let t28 = -t6 * t21;
+    let t29 = t6;
+    let t30 = t5;
+    let t31 = p.o5y + t17;
+    let t32 = t5 * t24;
+    let t33 = -t6 * t24;
+    let t34 = fma(-t8, t22, t7 * t27);
+    let t35 = fma(t7, t22, t8 * t27);
+    let t36 = fma(p.o6z, t22, t23);
+    let t37 = t7 * t29;
+    let t38 = t8 * t29;
+    let t39 = fma(-t8, t25, t7 * t32);
+    let t40 = fma(t7, t25, t8 * t32);
+    let t41 = fma(p.o6z, t25, t26);
+    let t42 = p.c2z * t10;
+    let t43 = p.c2z * t9;
+    let t44 = p.o2y * p.m2;
+    let t45 = p.m2 * fma(t43, t43, fma(p.o2y, p.o2y, t42 * t42));
+    let t46 = -t20;
+    let t47 = fma(p.c3z, t15, t16);
+    let t48 = fma(p.c3z, t19, t20);
+    let t49 = p.m3 * t17;
+    let t50 = p.m3 * t48;
+    let t51 = t17 * t17;
+    let t52 = p.m3 * fma(t48, t48, fma(t47, t47, t51));
+    let t53 = -t26;
+    let t54 = p.m4 * t17;
+    let t55 = p.m4 * t26;
+    let t56 = t23 * t23;
+    let t57 = t26 * t26;
+    let t58 = p.m4 * (t51 + t56 + t57);
+    let t59 = t25 * t31;
+    let t60 = -t22 * t31;
+    let t61 = p.m5 * t23;
+    let t62 = p.m5 * t31;
+    let t63 = p.m5 * t26;
+    let t64 = t31 * t31;
+    let t65 = p.m5 * (t56 + t57 + t64);
+    let t66 = fma(-t30, t41, t31 * t33);
+    let t67 = p.m6 * t36;
+    let t68 = p.m6 * t31;
+    let t69 = p.m6 * t41;
+    let t70 = p.m6 * fma(t41, t41, fma(t36, t36, t64));
+    let t71 = fma(
+        -t31,
+        t67,
+        fma(p.i6zz * t35, t38, fma(p.i6yy * t28, t30, p.i6xx * t34 * t37)),
+    );
     let t72 = fma(
-        p.m3 * p.c3z,
-        p.o2y + p.o3y,
-        fma(
-            p.o6z * p.m6 * t5,
-            t71,
-            fma(
-                t7,
-                fma(t5 * t8 * t9, t40, t4 * t6 * t32),
-                p.o4z * fma(p.o3y, t59, fma(p.o2y, t59, t68)),
-            ),
-        ),
+        -t41,
+        t67,
+        fma(p.i6zz * t35, t40, fma(p.i6yy * t28, t33, p.i6xx * t34 * t39)),
     );
-    let t73 = t2 * t72;
-    let t74 = t3
-        * fma(p.o6z * p.m6 * t4, t71, t7 * fma(t4 * t8 * t9, t40, t5 * t6 * t46));
-    let t75 = t0
-        * fma(
-            t2,
-            fma(p.o6z * p.m6 * t4, t16, t7 * fma(t4 * t8 * t9, t44, t5 * t6 * t32)),
-            t3 * t72,
-        );
-    let t76 = fma(
-        t1,
-        fma(p.o2y * p.m2, p.c2z, fma(p.o3z, fma(p.o2y, t65, t66 + t68), t73 + t74)),
-        t75,
+    let t73 = fma(
+        -t31,
+        t68,
+        fma(p.i6zz * t38, t38, fma(p.i6yy * t30, t30, p.i6xx * t37 * t37)) + t70,
     );
-    let t77 = fma(t1, t73 + t74, t75);
-    let t78 = fma(t1, t10 + t11, t0 * t15);
-    let t79 = p.i6zz * t78;
-    let t80 = fma(
-        p.o6z * p.m6,
-        fma(t1, fma(t3 * t4, t71, t2 * t5 * t71), t0 * fma(t3 * t5, t71, t2 * t4 * t16)),
-        t7
-            * fma(
-                t8 * t9,
-                fma(p.i6xx, fma(t0, t13 - t14, t1 * t12), t79),
-                t6
-                    * fma(
-                        t1,
-                        fma(t3 * t5, t46, t2 * t4 * t32),
-                        t0 * fma(t3 * t4, t32, t2 * t5 * t32),
-                    ),
-            ),
+    let t74 = fma(
+        -t41,
+        t68,
+        fma(p.i6zz * t38, t40, fma(p.i6yy * t30, t33, p.i6xx * t37 * t39)),
     );
-    let t81 = t17 + t18;
-    let t82 = t20 - t21;
-    let t83 = fma(
-        p.i5zz,
-        t78,
-        fma(
-            t9,
-            fma(
-                p.i6zz,
-                fma(t1, fma(t2, t82, t3 * t19), t0 * fma(t3, t82, t2 * t81)),
-                p.i6xx * fma(t1, fma(t3, t81, t2 * t22), t0 * fma(t3, t22, t2 * t19)),
-            ),
-            t79,
-        ),
+    let t75 = fma(
+        -t41,
+        t69,
+        fma(p.i6zz * t40, t40, fma(p.i6yy * t33, t33, p.i6xx * t39 * t39)) + t70,
     );
-    let t84 = fma(t1, t15, t0 * t12);
-    let t85 = p.o6z * p.m6 * t5;
-    let t86 = p.o4z * fma(-2.0, t85, t60);
-    let t87 = fma(
-        p.o3z,
-        fma(p.m3 * p.c3z, t2, p.o6z * p.m6 * t12),
-        fma(
-            p.o4z,
-            fma(p.o3z * t2, t59, fma(-2.0, t85, t60)),
-            p.i3yy + p.i4yy + p.i5yy + p.i6yy + t25 + t28 + t33,
-        ),
-    );
-    let t88 = fma(
-        p.o6z * p.m6,
-        fma(p.o3z, t12, p.o6z - t26),
-        p.i4yy + p.i5yy + p.i6yy + t33,
-    );
-    let t89 = fma(p.o6z * p.m6, p.o6z - t26, p.i4yy + p.i5yy + p.i6yy + t33);
-    let t90 = t7 * t8 * t9 * t40 * v[4];
-    let t91 = p.i6yy * t6 * v[5];
-    let t0_f = fma(
-        t5,
-        fma(2.0, t63, fma(2.0, t52, t51)),
-        fma(
-            t3,
-            fma(
-                2.0 * t2,
-                fma(
-                    t5,
-                    fma(2.0 * t5 * t6 * t8 * t9, t40, t4 * t50),
-                    fma(t6 * t8 * t9, t44, -t57),
-                ),
-                fma(
-                    -2.0,
-                    t62,
-                    t3
-                        * fma(
-                            2.0 * t5,
-                            t43,
-                            p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t25
-                                + t28 + t47 + t48 + t49 + t54,
-                        ),
-                ),
-            ),
-            fma(
-                t1,
-                fma(
-                    2.0 * t0,
-                    fma(
-                        t6 * t8 * t9,
-                        fma(p.i6zz, fma(2.0, t64, -1.0), p.i6xx * fma(-2.0, t64, 1.0)),
-                        t4 * (t51 + t63),
-                    ),
-                    fma(
-                        t1,
-                        fma(
-                            p.o3z,
-                            fma(2.0 * t2, t56, p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6)),
-                            fma(
-                                2.0 * t5,
-                                fma(p.o6z * p.m6, p.o4z + t24, fma(2.0, t41, t39)),
-                                p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx
-                                    - p.i5zz - t23 - t25 + t28 + t47 + t48 + t49 + t54,
-                            ),
-                        ),
-                        2.0 * t3
-                            * fma(
-                                t1,
-                                fma(
-                                    2.0 * t2,
-                                    t58,
-                                    t3
-                                        * (p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t25
-                                            - t28 + t33 + t35 + t37 + t61),
-                                ) + t62,
-                                fma(
-                                    t0,
-                                    fma(
-                                        2.0 * t3,
-                                        t58,
-                                        fma(
-                                            p.o3z,
-                                            t56,
-                                            t2
-                                                * (p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t25
-                                                    + t28 + t47 + t48 + t49 + t54),
-                                        ),
-                                    ),
-                                    t5
-                                        * fma(
-                                            2.0 * t1,
-                                            fma(t2, t45, t3 * fma(2.0, t52, t51 - t42)),
-                                            t0
-                                                * fma(
-                                                    p.o3z * p.o6z,
-                                                    p.m6,
-                                                    fma(2.0 * t3, t45, 2.0 * t2 * t43),
-                                                ),
-                                        ),
-                                ),
-                            ),
-                    ),
-                ),
-                p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t23 + t25 + t27 + t61,
-            ),
-        ),
-    );
+    let t0_f = fma(t66, t69, fma(t33, t74, fma(t30, t73, t28 * t71)));
+    let t76 = fma(-fma(-t28, t31, t30 * t36), t67, t0_f);
     let t1_f = fma(
-        p.o3y,
-        fma(2.0, t68, t66),
+        fma(-t33, t36, t28 * t41),
+        t67,
+        fma(t33, t75, fma(t30, t74, t28 * t72)),
+    );
+    let t77 = fma(-t66, t68, t1_f);
+    let t78 = p.m5 + p.m6;
+    let t79 = t61 + t67;
+    let t80 = t62 + t68;
+    let t81 = t63 + t69;
+    let t82 = fma(-t26, t62, fma(p.i5yy * t30, t33, p.i5xx * t29 * t32)) + t74;
+    let t83 = fma(
+        -t26,
+        t63,
+        fma(p.i5zz * t25, t25, fma(p.i5yy * t33, t33, p.i5xx * t32 * t32)) + t65,
+    ) + t75;
+    let t84 = fma(
+        -t60,
+        t79,
         fma(
-            p.o3z,
-            fma(2.0 * t2, t55 + t60, t69),
+            t59,
+            t81,
             fma(
-                p.o2y,
-                fma(2.0, t68, fma(2.0, t66, p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6))),
-                t0_f,
+                t25,
+                t82,
+                t22 * (fma(-t31, t61, fma(p.i5yy * t28, t30, p.i5xx * t27 * t29)) + t71),
             ),
         ),
     );
-    let t2_f = fma(
+    let t85 = fma(
+        -t59,
         t80,
+        fma(
+            fma(-t23, t25, t22 * t26),
+            t79,
+            fma(
+                t25,
+                t83,
+                t22
+                    * (fma(
+                        -t26,
+                        t61,
+                        fma(
+                            p.i5zz * t22,
+                            t25,
+                            fma(p.i5yy * t28, t33, p.i5xx * t27 * t32),
+                        ),
+                    ) + t72),
+            ),
+        ),
+    );
+    let t86 = fma(-t25, t80, t59 * t78);
+    let t87 = fma(t22, t80, t60 * t78);
+    let t88 = p.m4 + t78;
+    let t89 = fma(p.m4, t23, t79);
+    let t90 = t54 + t80;
+    let t91 = t55 + t81;
+    let t92 = fma(-t17, t54, p.i4yy + t58)
+        + (fma(-t31, t62, fma(p.i5yy * t30, t30, p.i5xx * t29 * t29) + t65) + t73);
+    let t93 = -t26 * t54 + t82;
+    let t94 = fma(-t23, t89, fma(t53, t91, t92));
+    let t95 = fma(-t53, t90, t93);
+    let t96 = fma(t53, t88, t91);
+    let t97 = fma(t23, t88, -t89);
+    let t98 = p.m3 + t88;
+    let t99 = fma(p.m3, t47, t89);
+    let t100 = t50 + t91;
+    let t101 = fma(-t17, t49, p.i3yy + t52) + t92;
+    let t102 = -t48 * t49 + t93;
+    let t103 = fma(-t16, t99, fma(t46, t100, t101));
+    let t104 = fma(-t46, t49 + t90, t102);
+    let t105 = -t43 * t44 + t102;
+    let t106 = fma(t16, t97, fma(t46, t96, t94));
+    let t107 = fma(t16, t87, fma(t46, t86, t84));
+    let t108 = fma(t23, t87, fma(t53, t86, t84));
+    let t109 = p.i6yy * t5 * v[5];
+    let t2_f = fma(
+        t95,
         v[3],
-        fma(t77, v[2], fma(t76, v[1], (fma(p.o5y * p.o5y, t67, t1_f) + t70) * v[0])),
+        fma(
+            t104,
+            v[2],
+            fma(
+                t105,
+                v[1],
+                (p.i1zz
+                    + (fma(
+                        -t43,
+                        p.m2 * t43,
+                        fma(p.i2zz * t9, t9, p.i2xx * t11 * t11) + t45,
+                    )
+                        + (fma(
+                            -t48,
+                            t50,
+                            fma(p.i3zz * t19, t19, p.i3xx * t18 * t18) + t52,
+                        )
+                            + (fma(
+                                -t26,
+                                t55,
+                                fma(p.i4zz * t25, t25, p.i4xx * t24 * t24) + t58,
+                            ) + t83)))) * v[0],
+            ),
+        ),
     );
     let t3_f = fma(
-        p.i3yy + p.i4yy + p.i5yy + p.i6yy + t25 + t28 + t33 + t86,
-        v[2],
-        fma(t87, v[1], fma(t77, v[0], t90 + t91)),
-    );
-    let t4_f = fma(t89, v[2], fma(t88, v[1], fma(t80, v[0], t90 + t91)));
-    let t5_f = fma(
-        t7 * t8 * t9 * t40,
+        t94,
         v[3],
-        fma(t7 * t8 * t9 * t40, v[2], fma(t7 * t8 * t9 * t40, v[1], t83 * v[0])),
+        fma(t103, v[2], fma(fma(-p.o2y, t44, p.i2yy + t45) + t101, v[1], t105 * v[0])),
     );
-    let t6_f = fma(
-        p.i6yy * t6,
+    let t4_f = fma(
+        t106,
         v[3],
-        fma(p.i6yy * t6, v[2], fma(p.i6yy * t6, v[1], p.i6yy * t7 * t84 * v[0])),
+        fma(
+            fma(t16, fma(t16, t98, -t99), fma(t46, fma(t46, t98, t100), t103)),
+            v[2],
+            fma(t103, v[1], t104 * v[0]),
+        ),
+    );
+    let t5_f = fma(t106, v[2], fma(t94, v[1], fma(t95, v[0], t109)));
+    let t6_f = fma(t108, v[3], fma(t107, v[2], fma(t84, v[1], t85 * v[0])));
+    let t7_f = fma(
+        p.i6yy * t5,
+        v[3],
+        fma(p.i6yy * t5, v[2], fma(t76, v[1], t77 * v[0])),
     );
     [
-        fma(p.i6yy * t7 * t84, v[5], fma(t83, v[4], t2_f)),
-        fma(
-            t88,
-            v[3],
-            fma(
-                t87,
-                v[2],
-                fma(
-                    fma(
-                        p.o3z,
-                        fma(
-                            -2.0 * p.o6z * p.m6 * t3,
-                            t4,
-                            fma(2.0 * t2, t55 + t60 - t85, t69),
-                        ),
-                        p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t23 + t25 + t28
-                            + t33,
-                    ) + t86,
-                    v[1],
-                    t76 * v[0],
-                ),
-            ),
-        ) + t90 + t91,
-        fma(t89, v[3], t3_f),
-        fma(p.i4yy + p.i5yy + p.i6yy + t28 + t33, v[3], t4_f),
-        fma(p.i5zz + t27 + t70, v[4], t5_f),
-        fma(p.i6yy, v[5], t6_f),
+        fma(t77, v[5], fma(t85, v[4], t2_f)),
+        fma(t76, v[5], fma(t84, v[4], t3_f)),
+        fma(t107, v[4], t4_f) + t109,
+        fma(t108, v[4], fma(fma(t23, t97, fma(t53, t96, t94)), v[3], t5_f)),
+        fma(fma(p.i6zz, fma(-t8, t8, 1.0), fma(p.i6xx * t8, t8, p.i5zz)), v[4], t6_f),
+        fma(p.i6yy, v[5], t7_f),
     ]
 }
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
@@ -2277,969 +1734,695 @@ pub fn state_matrices(
     let dq5 = x[10];
     let dq6 = x[11];
     let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = t2 * t5;
-    let t11 = t3 * t4;
-    let t12 = -t10 - t11;
-    let t13 = t2 * t4;
-    let t14 = t3 * t5;
-    let t15 = t13 - t14;
-    let t16 = t14 - t13;
-    let t17 = t1 * t12;
-    let t18 = t0 * t16;
-    let t19 = t1 * t15;
-    let t20 = t0 * t12;
-    let t21 = t1 * t16;
-    let t22 = p.o2y + p.o3y + p.o5y;
-    let t23 = t5 * t6 * t8;
-    let t24 = t4 * t9;
-    let t25 = -t23 - t24;
-    let t26 = t5 * t6 * t9;
-    let t27 = t4 * t8;
-    let t28 = t27 - t26;
-    let t29 = t4 * t6 * t8;
-    let t30 = t5 * t9;
-    let t31 = t30 - t29;
-    let t32 = t4 * t6 * t9;
-    let t33 = t5 * t8;
-    let t34 = -t32 - t33;
-    let t35 = t2 * t25;
-    let t36 = t3 * t31;
-    let t37 = t35 + t36;
-    let t38 = t3 * t25;
-    let t39 = t2 * t31;
-    let t40 = p.m2 * p.c2z * p.c2z;
-    let t41 = p.o3z * t2;
-    let t42 = p.m3 * p.c3z * p.c3z;
-    let t43 = p.o4z * t5;
-    let t44 = p.i6yy * t6;
-    let t45 = p.i6xx * t9 * t9;
-    let t46 = p.o6z * p.o6z * p.m6;
-    let t47 = t9 * t9;
-    let t48 = p.i6zz * t9 * t9;
-    let t49 = 1.0 - t47;
-    let t50 = fma(p.i6xx, t49, p.i5xx - p.i5yy - p.i6yy + t48);
-    let t51 = t7 * t7 * t50;
-    let t52 = fma(2.0, t47, -1.0);
-    let t53 = p.i6xx * t52;
-    let t54 = fma(-2.0, t47, 1.0);
-    let t55 = p.i6zz * t54;
-    let t56 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t46 + t51 + t53 + t55;
-    let t57 = t5 * t56;
-    let t58 = p.i6zz - p.i6xx;
-    let t59 = t4 * t6 * t8 * t9 * t58;
-    let t60 = p.o4z * p.o6z * p.m6;
-    let t61 = fma(2.0, t59, t57) + t60;
-    let t62 = t4 * t56;
-    let t63 = p.i6xx - p.i6zz;
-    let t64 = t5 * t6 * t8 * t9 * t63;
-    let t65 = fma(2.0, t64, t62);
-    let t66 = t3 * t65;
-    let t67 = fma(p.o3z * p.o6z, p.m6, fma(2.0, t66, 2.0 * t2 * t61));
-    let t68 = fma(p.i6xx, t47 - 1.0, p.i5yy - p.i5xx + p.i6yy - t48);
-    let t69 = t7 * t7 * t68;
-    let t70 = p.i6xx * t54;
-    let t71 = p.i6zz * t52;
-    let t72 = p.i4xx - p.i4zz + p.i5xx - p.i5zz + t46 + t69 + t70 + t71;
-    let t73 = t5 * t72;
-    let t74 = t4 * t6 * t8 * t9 * t63;
-    let t75 = fma(2.0, t74, t73 - t60);
-    let t76 = t2 * t65;
-    let t77 = fma(t3, t75, t76);
-    let t78 = fma(2.0 * t1, t77, t0 * t67);
-    let t79 = -p.m4 - p.m5 - p.m6;
-    let t80 = p.o4z * p.o4z * t79;
-    let t81 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t42 + t46 + t69 + t70
-        + t71 + t80;
-    let t82 = p.m3 * p.c3z;
-    let t83 = fma(p.o4z, t79, -t82);
-    let t84 = p.o4z * p.o6z * p.m6 * t4;
-    let t85 = fma(t6 * t8 * t9, t58, t84);
-    let t86 = t3 * t85;
-    let t87 = fma(2.0, t86, fma(p.o3z, t83, t2 * t81));
-    let t88 = p.m4 + p.m5 + p.m6;
-    let t89 = p.o4z * t88;
-    let t90 = p.o4z * p.o4z * t88;
-    let t91 = p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t42 - t46 + t51 + t53
-        + t55 + t90;
-    let t92 = t2 * t85;
-    let t93 = p.o3z * p.o6z * p.m6 * t4;
-    let t94 = fma(2.0, t92, t3 * t91) + t93;
-    let t95 = fma(t1, t94, fma(t0, t87, t5 * t78));
-    let t96 = fma(p.o6z * p.m6, p.o4z + t41, fma(2.0, t59, t57));
-    let t97 = fma(
-        p.o3z,
-        fma(2.0 * t2, t83, p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6)),
-        fma(
-            2.0 * t5,
-            t96,
-            p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t40
-                - t42 + t46 + t69 + t70 + t71 + t80,
-        ),
+    let t1 = q3.cos();
+    let t2 = q3.sin();
+    let t3 = q4.cos();
+    let t4 = q4.sin();
+    let t5 = q5.cos();
+    let t6 = q5.sin();
+    let t7 = q6.cos();
+    let t8 = q6.sin();
+    let t9 = p.i6yy * t5;
+    let t10 = -q2.sin();
+    let t11 = t0;
+    let t12 = -t0;
+    let t13 = t1 * t10;
+    let t14 = t2 * t10;
+    let t15 = fma(-t2, t11, t13);
+    let t16 = fma(t1, t11, t14);
+    let t17 = p.o3z * t11;
+    let t18 = p.o2y + p.o3y;
+    let t19 = fma(t1, t12, -t14);
+    let t20 = fma(t2, t12, t13);
+    let t21 = p.o3z * t10;
+    let t22 = fma(-t3, t16, -t4 * t15);
+    let t23 = fma(-t4, t16, t3 * t15);
+    let t24 = fma(p.o4z, t16, t17);
+    let t25 = fma(-t3, t20, -t4 * t19);
+    let t26 = fma(-t4, t20, t3 * t19);
+    let t27 = fma(p.o4z, t20, t21);
+    let t28 = t5 * t22;
+    let t29 = -t6 * t22;
+    let t30 = t6;
+    let t31 = t5;
+    let t32 = p.o5y + t18;
+    let t33 = t5 * t25;
+    let t34 = -t6 * t25;
+    let t35 = fma(-t8, t23, t7 * t28);
+    let t36 = fma(t7, t23, t8 * t28);
+    let t37 = fma(p.o6z, t23, t24);
+    let t38 = t7 * t30;
+    let t39 = t8 * t30;
+    let t40 = fma(-t8, t26, t7 * t33);
+    let t41 = fma(t7, t26, t8 * t33);
+    let t42 = fma(p.o6z, t26, t27);
+    let t43 = -dq1;
+    let t44 = p.c2z * t11;
+    let t45 = p.c2z * t10;
+    let t46 = fma(p.i2zz * t10, t11, p.i2xx * t10 * t12);
+    let t47 = p.m2 * t44;
+    let t48 = p.o2y * p.m2;
+    let t49 = p.m2 * fma(t45, t45, fma(p.o2y, p.o2y, t44 * t44));
+    let t50 = -p.o2y * t47;
+    let t51 = fma(-t45, t47, t46);
+    let t52 = dq1 * t44;
+    let t53 = -dq2 * t44;
+    let t54 = p.m2 * t52;
+    let t55 = p.m2 * t53;
+    let t56 = p.m2 * fma(t45, t53, fma(p.o2y, t52, t44 * fma(-dq1, p.o2y, dq2 * t45)));
+    let t57 = -t21;
+    let t58 = dq2 + dq3;
+    let t59 = dq3 * t57;
+    let t60 = dq3 * t17;
+    let t61 = fma(t17, t58, -t60);
+    let t62 = dq1 * t57;
+    let t63 = fma(-t57, t58, t59);
+    let t64 = fma(p.c3z, t16, t17);
+    let t65 = fma(p.c3z, t20, t21);
+    let t66 = fma(p.i3zz * t16, t20, p.i3xx * t15 * t19);
+    let t67 = p.m3 * t64;
+    let t68 = p.m3 * t18;
+    let t69 = p.m3 * t65;
+    let t70 = t18 * t18;
+    let t71 = p.m3 * fma(t65, t65, fma(t64, t64, t70));
+    let t72 = -t18 * t67;
+    let t73 = fma(-t65, t67, t66);
+    let t74 = dq1 * t18;
+    let t75 = fma(t58, t65, t59) - t74;
+    let t76 = dq1 * t64;
+    let t77 = fma(-t58, t64, t60);
+    let t78 = p.m3 * t76;
+    let t79 = p.m3 * t77;
+    let t80 = p.m3 * fma(t65, t77, fma(t18, t76, t64 * t75));
+    let t81 = -t27;
+    let t82 = dq4 + t58;
+    let t83 = fma(dq4, t81, t59);
+    let t84 = fma(dq4, t24, t60);
+    let t85 = t24 * t82;
+    let t86 = t85 - t84;
+    let t87 = dq1 * t81;
+    let t88 = fma(-t81, t82, t83);
+    let t89 = fma(p.i4zz * t23, t26, p.i4xx * t22 * t25);
+    let t90 = p.m4 * t24;
+    let t91 = p.m4 * t18;
+    let t92 = p.m4 * t27;
+    let t93 = t24 * t24;
+    let t94 = t27 * t27;
+    let t95 = p.m4 * (t70 + t93 + t94);
+    let t96 = -t18 * t90;
+    let t97 = fma(-t27, t90, t89);
+    let t98 = t27 * t82;
+    let t99 = t83 - t74 + t98;
+    let t100 = dq1 * t24;
+    let t101 = t84 - t85;
+    let t102 = p.m4 * t100;
+    let t103 = p.m4 * t101;
+    let t104 = p.m4 * fma(t27, t101, fma(t18, t100, t24 * t99));
+    let t105 = t26 * t32;
+    let t106 = fma(-t24, t26, t23 * t27);
+    let t107 = -t23 * t32;
+    let t108 = dq5 * t23;
+    let t109 = fma(dq5, t26, dq1);
+    let t110 = fma(dq5, t105, t83);
+    let t111 = dq5 * t106;
+    let t112 = fma(dq5, t107, t84);
+    let t113 = t26 * t82;
+    let t114 = fma(-t26, t108, t23 * t109);
+    let t115 = -t23 * t82;
+    let t116 = fma(t26, t111, fma(-t106, t109, t82 * t107));
+    let t117 = fma(-t26, t110, fma(t23, t112, fma(-t107, t108, t105 * t109)));
+    let t118 = fma(-t23, t111, fma(-t82, t105, t106 * t108));
+    let t119 = fma(p.i5zz * t23, t23, fma(p.i5yy * t29, t29, p.i5xx * t28 * t28));
+    let t120 = fma(p.i5yy * t29, t31, p.i5xx * t28 * t30);
+    let t121 = fma(p.i5zz * t23, t26, fma(p.i5yy * t29, t34, p.i5xx * t28 * t33));
+    let t122 = fma(p.i5yy * t31, t31, p.i5xx * t30 * t30);
+    let t123 = fma(p.i5yy * t31, t34, p.i5xx * t30 * t33);
+    let t124 = fma(p.i5zz * t26, t26, fma(p.i5yy * t34, t34, p.i5xx * t33 * t33));
+    let t125 = p.m5 * t24;
+    let t126 = p.m5 * t32;
+    let t127 = p.m5 * t27;
+    let t128 = t32 * t32;
+    let t129 = p.m5 * (t93 + t94 + t128);
+    let t130 = fma(-t24, t125, t119) + t129;
+    let t131 = fma(-t32, t125, t120);
+    let t132 = fma(-t27, t125, t121);
+    let t133 = fma(-t32, t126, t122 + t129);
+    let t134 = fma(-t27, t126, t123);
+    let t135 = fma(-t27, t127, t124 + t129);
+    let t136 = fma(-t32, t109, t98 + t110);
+    let t137 = fma(-t27, t108, fma(t24, t109, t111));
+    let t138 = fma(t32, t108, t112 - t85);
+    let t139 = t108 * t123;
+    let t140 = p.m5 * t136;
+    let t141 = p.m5 * t137;
+    let t142 = p.m5 * t138;
+    let t143 = p.m5 * fma(t27, t138, fma(t32, t137, t24 * t136));
+    let t144 = fma(-t31, t42, t32 * t34);
+    let t145 = fma(-t34, t37, t29 * t42);
+    let t146 = fma(-t29, t32, t31 * t37);
+    let t147 = fma(dq6, t29, t108);
+    let t148 = fma(dq6, t31, t82);
+    let t149 = fma(dq6, t34, t109);
+    let t150 = fma(dq6, t144, t110);
+    let t151 = fma(dq6, t145, t111);
+    let t152 = fma(dq6, t146, t112);
+    let t153 = fma(-t31, t149, t34 * t148);
+    let t154 = fma(-t34, t147, t29 * t149);
+    let t155 = fma(-t29, t148, t31 * t147);
+    let t156 = fma(-t31, t152, fma(t34, t151, fma(-t145, t149, t146 * t148)));
+    let t157 = fma(-t34, t150, fma(t29, t152, fma(-t146, t147, t144 * t149)));
+    let t158 = fma(-t29, t151, fma(t31, t150, fma(-t144, t148, t145 * t147)));
+    let t159 = fma(p.i6zz * t36, t36, fma(p.i6yy * t29, t29, p.i6xx * t35 * t35));
+    let t160 = fma(p.i6zz * t36, t39, fma(p.i6yy * t29, t31, p.i6xx * t35 * t38));
+    let t161 = fma(p.i6zz * t36, t41, fma(p.i6yy * t29, t34, p.i6xx * t35 * t40));
+    let t162 = fma(p.i6zz * t39, t39, fma(p.i6yy * t31, t31, p.i6xx * t38 * t38));
+    let t163 = fma(p.i6zz * t39, t41, fma(p.i6yy * t31, t34, p.i6xx * t38 * t40));
+    let t164 = fma(p.i6zz * t41, t41, fma(p.i6yy * t34, t34, p.i6xx * t40 * t40));
+    let t165 = p.m6 * t37;
+    let t166 = p.m6 * t32;
+    let t167 = p.m6 * t42;
+    let t168 = p.m6 * fma(t42, t42, fma(t37, t37, t128));
+    let t169 = fma(-t37, t165, t159) + t168;
+    let t170 = fma(-t32, t165, t160);
+    let t171 = fma(-t42, t165, t161);
+    let t172 = fma(-t32, t166, t162 + t168);
+    let t173 = fma(-t42, t166, t163);
+    let t174 = fma(-t42, t167, t164 + t168);
+    let t175 = fma(-t32, t149, fma(t42, t148, t150));
+    let t176 = fma(-t42, t147, fma(t37, t149, t151));
+    let t177 = fma(-t37, t148, fma(t32, t147, t152));
+    let t178 = t148 * t161;
+    let t179 = t149 * t160;
+    let t180 = t147 * t163;
+    let t181 = p.m6 * t175;
+    let t182 = p.m6 * t176;
+    let t183 = p.m6 * t177;
+    let t184 = p.m6 * fma(t42, t177, fma(t32, t176, t37 * t175));
+    let t0_f = fma(-t149, t162, fma(t148, t163, fma(-t147, t161, t149 * t159)));
+    let t185 = fma(-t37, t182, fma(-t32, t181, t0_f));
+    let t1_f = fma(-t149, t163, fma(t148, t164, fma(-t148, t159, t147 * t160)));
+    let t186 = fma(-t37, t183, fma(-t42, t181, t1_f));
+    let t187 = fma(-2.0 * t32, t182, fma(2.0, t184, fma(-2.0, t180, 2.0 * t179)));
+    let t2_f = fma(-t147, t164, fma(t149, t161, fma(-t148, t160, t147 * t162)));
+    let t188 = fma(-t32, t183, fma(-t42, t182, t2_f));
+    let t189 = fma(-2.0 * t42, t183, fma(2.0, t184, fma(-2.0, t178, 2.0 * t180)));
+    let t3_f = fma(t152, t166, fma(t149, t171, fma(t148, t170, t147 * t169)));
+    let t190 = fma(-t151, t167, t3_f);
+    let t4_f = fma(t150, t167, fma(t149, t173, fma(t148, t172, t147 * t170)));
+    let t191 = fma(-t152, t165, t4_f);
+    let t5_f = fma(t151, t165, fma(t149, t174, fma(t148, t173, t147 * t171)));
+    let t192 = fma(-t150, t166, t5_f);
+    let t193 = fma(t148, t167, fma(-t149, t166, p.m6 * t150));
+    let t194 = fma(t149, t165, fma(-t147, t167, p.m6 * t151));
+    let t195 = fma(t147, t166, fma(-t148, t165, p.m6 * t152));
+    let t6_f = fma(t146, t166, fma(t34, t171, fma(t31, t170, t29 * t169)));
+    let t196 = fma(-t145, t167, t6_f);
+    let t7_f = fma(t144, t167, fma(t34, t173, fma(t31, t172, t29 * t170)));
+    let t197 = fma(-t146, t165, t7_f);
+    let t8_f = fma(t145, t165, fma(t34, t174, fma(t31, t173, t29 * t171)));
+    let t198 = fma(-t144, t166, t8_f);
+    let t199 = fma(t31, t167, fma(-t34, t166, p.m6 * t144));
+    let t200 = fma(t34, t165, fma(-t29, t167, p.m6 * t145));
+    let t201 = fma(t29, t166, fma(-t31, t165, p.m6 * t146));
+    let t202 = t29 * fma(-2.0 * t37, t181, fma(2.0, t184, fma(-2.0, t179, 2.0 * t178)));
+    let t203 = t31 * t185;
+    let t204 = t34 * t186;
+    let t205 = t29 * t185;
+    let t206 = t31 * t187;
+    let t207 = t34 * t188;
+    let t208 = t29 * t186;
+    let t209 = t31 * t188;
+    let t210 = t34 * t189;
+    let t211 = t146 * t182;
+    let t212 = t145 * t183;
+    let t213 = t144 * t183;
+    let t214 = t146 * t181;
+    let t215 = t145 * t181;
+    let t216 = t144 * t182;
+    let t217 = t34 * t182;
+    let t218 = t31 * t183;
+    let t219 = t29 * t183;
+    let t220 = t34 * t181;
+    let t221 = t31 * t181;
+    let t222 = t29 * t182;
+    let t223 = t31 * t192;
+    let t224 = t34 * t191;
+    let t225 = t34 * t190;
+    let t226 = t29 * t192;
+    let t227 = t29 * t191;
+    let t228 = t31 * t190;
+    let t229 = t145 * t195;
+    let t230 = t146 * t194;
+    let t231 = t146 * t193;
+    let t232 = t144 * t195;
+    let t233 = t144 * t194;
+    let t234 = t145 * t193;
+    let t235 = t31 * t195;
+    let t236 = t34 * t194;
+    let t237 = t34 * t193;
+    let t238 = t29 * t195;
+    let t239 = t29 * t194;
+    let t240 = t31 * t193;
+    let t9_f = fma(t156, t167, fma(t155, t173, fma(t154, t172, t153 * t170)));
+    let t10_f = fma(0.5, t206, fma(0.5, t205, fma(-t158, t165, t9_f)));
+    let t11_f = fma(-0.5, t214, fma(0.5, t213, fma(0.5, t207, t10_f)));
+    let t12_f = fma(0.5, t231, fma(-0.5, t226, fma(0.5, t225, t11_f)));
+    let t241 = fma(-0.5, t232, t12_f);
+    let t13_f = fma(t157, t165, fma(t155, t174, fma(t154, t173, t153 * t171)));
+    let t14_f = fma(0.5, t209, fma(0.5, t208, fma(-t156, t166, t13_f)));
+    let t15_f = fma(-0.5, t216, fma(0.5, t215, fma(0.5, t210, t14_f)));
+    let t16_f = fma(0.5, t233, fma(-0.5, t228, fma(0.5, t227, t15_f)));
+    let t242 = fma(-0.5, t234, t16_f);
+    let t17_f = fma(-0.5, t217, fma(t154, t167, fma(-t155, t166, p.m6 * t156)));
+    let t243 = fma(-0.5, t236, fma(0.5, t235, fma(0.5, t218, t17_f)));
+    let t18_f = fma(-0.5, t221, fma(t153, t166, fma(-t154, t165, p.m6 * t158)));
+    let t244 = fma(-0.5, t240, fma(0.5, t239, fma(0.5, t222, t18_f)));
+    let t19_f = fma(0.5, t213, fma(0.5, t207, fma(0.5, t206, 0.5 * t205)));
+    let t20_f = fma(0.5, t226, fma(-0.5, t225, fma(-0.5, t214, t19_f)));
+    let t245 = fma(0.5, t232, fma(-0.5, t231, t20_f));
+    let t21_f = fma(0.5, t215, fma(0.5, t210, fma(0.5, t209, 0.5 * t208)));
+    let t22_f = fma(0.5, t228, fma(-0.5, t227, fma(-0.5, t216, t21_f)));
+    let t246 = fma(0.5, t234, fma(-0.5, t233, t22_f));
+    let t247 = fma(0.5, t236, fma(-0.5, t235, fma(-0.5, t217, 0.5 * t218)));
+    let t248 = fma(0.5, t240, fma(-0.5, t239, fma(-0.5, t221, 0.5 * t222)));
+    let t249 = p.m5 + p.m6;
+    let t250 = t125 + t165;
+    let t251 = t126 + t166;
+    let t252 = t127 + t167;
+    let t253 = t131 + t170;
+    let t254 = t132 + t171;
+    let t255 = t133 + t172;
+    let t256 = t134 + t173;
+    let t257 = t135 + t174;
+    let t258 = t140 + t181;
+    let t259 = t141 + t182;
+    let t260 = t142 + t183;
+    let t23_f = fma(-t108, t124, fma(t109, t121, fma(-t82, t120, t108 * t122)));
+    let t261 = fma(-t32, t142, fma(-t27, t141, t23_f)) + t188;
+    let t262 = fma(-2.0 * t27, t142, fma(2.0, t143, fma(-2.0 * t82, t121, 2.0 * t139)))
+        + t189;
+    let t24_f = fma(t112, t126, fma(t109, t132, fma(t82, t131, t108 * t130)));
+    let t263 = fma(-t111, t127, t24_f) + t190;
+    let t264 = fma(t82, t127, fma(-t109, t126, p.m5 * t110)) + t193;
+    let t265 = fma(t109, t125, fma(-t108, t127, p.m5 * t111)) + t194;
+    let t266 = fma(t108, t126, fma(-t82, t125, p.m5 * t112)) + t195;
+    let t267 = fma(-t107, t250, fma(t105, t252, fma(t26, t256, t23 * t253)));
+    let t268 = fma(-t26, t251, t105 * t249);
+    let t269 = fma(t26, t250, fma(-t23, t252, t106 * t249));
+    let t270 = fma(t23, t251, t107 * t249);
+    let t25_f = fma(-t109, t122, fma(t82, t123, fma(-t108, t121, t109 * t119)));
+    let t271 = t23 * (fma(-t24, t141, fma(-t32, t140, t25_f)) + t185);
+    let t272 = t26 * t261;
+    let t26_f = fma(-t109, t123, fma(t82, t124, fma(-t82, t119, t108 * t120)));
+    let t273 = t23 * (fma(-t24, t142, fma(-t27, t140, t26_f)) + t186);
+    let t274 = t26 * t262;
+    let t275 = t105 * t260;
+    let t276 = t107 * t258;
+    let t277 = t106 * t258;
+    let t278 = t105 * t259;
+    let t279 = t26 * t259;
+    let t280 = t23 * t259;
+    let t281 = t26 * t263;
+    let t27_f = fma(t111, t125, fma(t109, t135, fma(t82, t134, t108 * t132)));
+    let t282 = t23 * (fma(-t110, t126, t27_f) + t192);
+    let t28_f = fma(t110, t127, fma(t109, t134, fma(t82, t133, t108 * t131)));
+    let t283 = t23 * (fma(-t112, t125, t28_f) + t191);
+    let t284 = t107 * t264;
+    let t285 = t105 * t266;
+    let t286 = t105 * t265;
+    let t287 = t106 * t264;
+    let t288 = t26 * t265;
+    let t289 = t23 * t265;
+    let t29_f = fma(t116, t252, fma(t115, t256, fma(t114, t255, t113 * t253)));
+    let t30_f = fma(0.5, t272, fma(0.5, t271, fma(-t118, t250, t29_f)));
+    let t31_f = fma(0.5, t281, fma(-0.5, t276, fma(0.5, t275, t30_f)));
+    let t290 = fma(-0.5, t285, fma(0.5, t284, fma(-0.5, t282, t31_f)));
+    let t32_f = fma(t117, t250, fma(t115, t257, fma(t114, t256, t113 * t254)));
+    let t33_f = fma(0.5, t274, fma(0.5, t273, fma(-t116, t251, t32_f)));
+    let t34_f = fma(0.5, t283, fma(-0.5, t278, fma(0.5, t277, t33_f)));
+    let t291 = fma(-0.5, t287, fma(0.5, t286, t34_f));
+    let t35_f = fma(-0.5, t279, fma(t114, t252, fma(-t115, t251, t116 * t249)));
+    let t292 = fma(-0.5, t288, t35_f);
+    let t36_f = fma(0.5, t280, fma(t113, t251, fma(-t114, t250, t118 * t249)));
+    let t293 = fma(0.5, t289, t36_f);
+    let t37_f = fma(-0.5, t276, fma(0.5, t275, fma(0.5, t272, 0.5 * t271)));
+    let t38_f = fma(-0.5, t284, fma(0.5, t282, fma(-0.5, t281, t37_f)));
+    let t294 = fma(0.5, t285, t38_f);
+    let t295 = fma(-0.5, t279, 0.5 * t288);
+    let t296 = fma(-0.5, t289, 0.5 * t280);
+    let t297 = p.m4 + t249;
+    let t298 = t90 + t250;
+    let t299 = t91 + t251;
+    let t300 = t92 + t252;
+    let t301 = t96 + t253;
+    let t302 = t97 + t254;
+    let t303 = fma(-t18, t91, p.i4yy + t95) + t255;
+    let t304 = -t27 * t91 + t256;
+    let t305 = fma(p.m4, t99, t258);
+    let t306 = t102 + t259;
+    let t307 = t103 + t260;
+    let t308 = fma(-2.0 * t18, t102, 2.0 * t104)
+        + (fma(-2.0 * t32, t141, fma(2.0, t143, fma(-2.0, t139, 2.0 * t109 * t120)))
+            + t187);
+    let t309 = fma(-t18, t103, fma(-t27, t102, dq1 * t89)) + t261;
+    let t310 = fma(t84, t91, fma(dq1, t97, t82 * t96)) + t263;
+    let t311 = fma(t82, t92, fma(-dq1, t91, p.m4 * t83)) + t264;
+    let t312 = fma(dq1, t90, t265);
+    let t313 = fma(-t82, t90, p.m4 * t84) + t266;
+    let t314 = fma(-t24, t298, fma(t81, t300, t303));
+    let t315 = fma(t81, t297, t300);
+    let t316 = fma(t24, t297, -t298);
+    let t317 = t81 * t307;
+    let t318 = t24 * t305;
+    let t319 = t81 * t306;
+    let t320 = t24 * t311;
+    let t321 = t81 * t313;
+    let t322 = t81 * t312;
+    let t39_f = fma(-t88, t298, fma(t86, t300, fma(t43, t301, 0.5 * t308)));
+    let t40_f = fma(0.5, t320, fma(-0.5, t318, fma(0.5, t317, t39_f)));
+    let t323 = fma(-0.5, t321, t40_f);
+    let t41_f = fma(t87, t298, fma(t43, t302, fma(-0.5, t310, 0.5 * t309)));
+    let t324 = fma(0.5, t322, fma(-0.5, t319, fma(-t86, t299, t41_f)));
+    let t42_f = fma(-0.5, t320, fma(-0.5, t318, fma(0.5, t317, 0.5 * t308)));
+    let t325 = fma(0.5, t321, t42_f);
+    let t326 = fma(-0.5, t313, 0.5 * t307);
+    let t327 = fma(-0.5, t305, 0.5 * t311);
+    let t328 = p.m3 + t297;
+    let t329 = t67 + t298;
+    let t330 = t68 + t299;
+    let t331 = t69 + t300;
+    let t332 = t72 + t301;
+    let t333 = t73 + t302;
+    let t334 = fma(-t18, t68, p.i3yy + t71) + t303;
+    let t335 = -t65 * t68 + t304;
+    let t336 = fma(p.m3, t75, t305);
+    let t337 = t79 + t307;
+    let t338 = fma(-2.0 * t18, t78, 2.0 * t80) + t308;
+    let t339 = fma(-t18, t79, fma(-t65, t78, dq1 * t66)) + t309;
+    let t340 = fma(t60, t68, fma(dq1, t73, t58 * t72)) + t310;
+    let t341 = fma(t58, t69, fma(-dq1, t68, p.m3 * t59)) + t311;
+    let t342 = fma(-t58, t67, p.m3 * t60) + t313;
+    let t343 = fma(-t17, t329, fma(t57, t331, t334));
+    let t344 = fma(t57, t328, t331);
+    let t345 = fma(t17, t328, -t329);
+    let t346 = t57 * t337;
+    let t347 = t17 * t336;
+    let t348 = t57 * (t78 + t306);
+    let t349 = t17 * t341;
+    let t350 = t57 * t342;
+    let t351 = t57 * fma(dq1, t67, t312);
+    let t43_f = fma(t62, t329, fma(t43, t333, fma(-0.5, t340, 0.5 * t339)));
+    let t352 = fma(0.5, t351, fma(-0.5, t348, fma(-t61, t330, t43_f)));
+    let t44_f = fma(-0.5, t349, fma(-0.5, t347, fma(0.5, t346, 0.5 * t338)));
+    let t353 = fma(0.5, t350, t44_f);
+    let t354 = fma(-p.o2y, t55, fma(-t45, t54, dq1 * t46)) + t339;
+    let t355 = fma(dq1, t51, dq2 * t50) + t340;
+    let t356 = fma(t43, t51 + t333, fma(-0.5, t355, 0.5 * t354));
+    let t357 = p.i1zz
+        + (fma(-t45, p.m2 * t45, fma(p.i2zz * t10, t10, p.i2xx * t12 * t12) + t49)
+            + (fma(-t65, t69, fma(p.i3zz * t20, t20, p.i3xx * t19 * t19) + t71)
+                + (fma(-t27, t92, fma(p.i4zz * t26, t26, p.i4xx * t25 * t25) + t95)
+                    + t257)));
+    let t358 = 0.5
+        * (fma(-2.0 * t45, t55, fma(-2.0 * dq2, t46, 2.0 * t56))
+            + (fma(-2.0 * t65, t79, fma(-2.0 * t58, t66, 2.0 * t80))
+                + (fma(-2.0 * t27, t103, fma(-2.0 * t82, t89, 2.0 * t104)) + t262)));
+    let t359 = t43 * fma(t17, t330, t332);
+    let t360 = t43 * fma(t24, t299, t301);
+    let t361 = t43
+        * fma(-t106, t252, fma(t107, t251, fma(t26, t254, t23 * (t130 + t169))));
+    let t362 = t43 * t196;
+    let t363 = 1.0 / t357;
+    let t364 = (-t45 * t48 + t335) * t363;
+    let t365 = fma(-t57, t330, t335) * t363;
+    let t366 = fma(-t81, t299, t304) * t363;
+    let t367 = fma(-t105, t251, fma(t106, t250, fma(t26, t257, t23 * t254))) * t363;
+    let t368 = t198 * t363;
+    let t369 = fma(-t357 * t364, t364, fma(-p.o2y, t48, p.i2yy + t49) + t334);
+    let t370 = 1.0 / t369;
+    let t371 = t370 * fma(-t357 * t364, t365, t343);
+    let t372 = t370 * fma(-t357 * t364, t366, t314);
+    let t373 = t370 * fma(-t357 * t364, t367, t267);
+    let t374 = t370 * fma(-t357 * t364, t368, t197);
+    let t45_f = fma(-t357 * t365, t365, fma(t17, t345, fma(t57, t344, t343)));
+    let t375 = fma(-t369 * t371, t371, t45_f);
+    let t376 = 1.0 / t375;
+    let t46_f = fma(-t357 * t365, t366, fma(t17, t316, fma(t57, t315, t314)));
+    let t377 = t376 * fma(-t369 * t371, t372, t46_f);
+    let t47_f = fma(-t357 * t365, t367, fma(t17, t270, fma(t57, t268, t267)));
+    let t378 = t376 * fma(-t369 * t371, t373, t47_f);
+    let t379 = t376 * fma(-t369 * t371, t374, fma(-t357 * t365, t368, t9));
+    let t48_f = fma(-t357 * t366, t366, fma(t24, t316, fma(t81, t315, t314)));
+    let t380 = fma(-t375 * t377, t377, fma(-t369 * t372, t372, t48_f));
+    let t381 = 1.0 / t380;
+    let t49_f = fma(-t357 * t366, t367, fma(t24, t270, fma(t81, t268, t267)));
+    let t382 = t381 * fma(-t375 * t377, t378, fma(-t369 * t372, t373, t49_f));
+    let t383 = t381
+        * fma(-t375 * t377, t379, fma(-t369 * t372, t374, fma(-t357 * t366, t368, t9)));
+    let t50_f = fma(
+        -t357 * t367,
+        t367,
+        fma(p.i6zz, fma(-t8, t8, 1.0), fma(p.i6xx * t8, t8, p.i5zz)),
     );
-    let t98 = p.o6z * p.m6 * (-p.o4z - t41);
-    let t99 = t73 + t98;
-    let t100 = t5 * t5;
-    let t101 = fma(p.i6zz, fma(2.0, t100, -1.0), p.i6xx * fma(-2.0, t100, 1.0));
-    let t102 = fma(t6 * t8 * t9, t101, t4 * t99);
-    let t103 = fma(2.0 * t0, t102, fma(t1, t97, 2.0 * t3 * t95));
-    let t104 = fma(
-        2.0 * t5,
-        t61,
-        p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t42 + t46 + t69 + t70 + t71
-            + t80,
+    let t384 = fma(
+        -t380 * t382,
+        t382,
+        fma(-t375 * t378, t378, fma(-t369 * t373, t373, t50_f)),
     );
-    let t105 = t4 * t72;
-    let t106 = t5 * t6 * t8 * t9 * t58;
-    let t107 = fma(2.0, t106, t105);
-    let t108 = fma(t5, t107, fma(t6 * t8 * t9, t63, -t84));
-    let t109 = fma(2.0 * t2, t108, fma(-2.0, t93, t3 * t104));
-    let t110 = fma(2.0, t98, fma(2.0, t74, t73));
-    let t111 = p.m3 + p.m4 + p.m5 + p.m6;
-    let t112 = p.o3y * t111;
-    let t113 = p.m5 + p.m6;
-    let t114 = p.o5y * t113;
-    let t115 = p.o3z * t111;
-    let t116 = t82 + t89;
-    let t117 = p.i6zz * t49;
-    let t118 = t4 * t6 * t50;
-    let t119 = t5 * t8 * t9 * t58;
-    let t120 = t118 + t119;
-    let t121 = -p.o2y - p.o3y - p.o5y;
-    let t122 = p.o6z * p.m6 * t5 * t121;
-    let t123 = fma(
-        p.m3 * p.c3z,
-        p.o2y + p.o3y,
-        fma(t7, t120, p.o4z * fma(p.o3y, t88, fma(p.o2y, t88, t114))) + t122,
-    );
-    let t124 = t2 * t123;
-    let t125 = t4 * t8 * t9 * t58;
-    let t126 = fma(t5 * t6, t68, t125);
-    let t127 = p.o6z * p.m6 * t4 * t121;
-    let t128 = fma(t7, t126, t127);
-    let t129 = t3 * t128;
-    let t130 = fma(
-        p.o2y * p.m2,
-        p.c2z,
-        fma(p.o3z, fma(p.o2y, t111, t112 + t114), t124 + t129),
-    );
-    let t131 = t3 * t123;
-    let t132 = t5 * t6 * t50;
-    let t133 = fma(t4 * t8 * t9, t63, t132);
-    let t134 = fma(p.o6z * p.m6 * t4, t22, t7 * t133);
-    let t135 = fma(t2, t134, t131);
-    let t136 = t0 * t135;
-    let t137 = t124 + t129;
-    let t138 = t2 * t5 * t50;
-    let t139 = t3 * t4 * t50;
-    let t140 = t138 + t139;
-    let t141 = t2 * t4 * t50;
-    let t142 = fma(t3 * t5, t68, t141);
-    let t143 = fma(t1, t142, t0 * t140);
-    let t144 = t10 + t11;
-    let t145 = fma(t1, t144, t18);
-    let t146 = p.i6zz * t145;
-    let t147 = fma(p.i6xx, fma(t0, t15, t17), t146);
-    let t148 = fma(t8 * t9, t147, t6 * t143);
-    let t149 = t3 * t5 * t121;
-    let t150 = fma(t2 * t4, t22, t149);
-    let t151 = t2 * t5 * t121;
-    let t152 = t3 * t4 * t121;
-    let t153 = t151 + t152;
-    let t154 = t23 + t24;
-    let t155 = t3 * t154;
-    let t156 = t39 + t155;
-    let t157 = t2 * t154;
-    let t158 = t29 - t30;
-    let t159 = t3 * t158;
-    let t160 = t157 + t159;
-    let t161 = t2 * t158;
-    let t162 = t38 + t161;
-    let t163 = fma(p.i6zz, fma(t1, t162, t0 * t160), p.i6xx * fma(t1, t156, t0 * t37));
-    let t164 = t20 + t21;
-    let t165 = p.o6z * p.m6 * t5;
-    let t166 = t82 + t89 - t165;
-    let t167 = p.o4z * fma(-2.0, t165, t89);
-    let t168 = t7 * t8 * t9 * t58;
-    let t169 = t0 * t103;
-    let t170 = t1
+    let t385 = 1.0 / t384;
+    let t386 = t385
         * fma(
-            -2.0 * t1,
-            t102,
-            fma(
-                t0,
-                t97,
-                2.0 * t3
-                    * fma(t0, t94, fma(-t1, t87, t5 * fma(-t1, t67, 2.0 * t0 * t77))),
-            ),
+            -t380 * t382,
+            t383,
+            fma(-t375 * t378, t379, fma(-t369 * t373, t374, -t357 * t367 * t368)),
         );
-    let t171 = p.o3z * p.o6z * p.m6 * t3 * t5;
-    let t172 = t1
-        * fma(
-            2.0 * p.o3z * p.o6z * p.m6 * t0 * t3,
-            t4,
-            fma(
-                t1,
-                fma(-2.0 * p.o3z * t3, t83, -2.0 * t171),
-                fma(
-                    2.0 * t3,
-                    fma(
-                        t1,
-                        fma(-2.0, t86, t2 * t91),
-                        fma(
-                            t0,
-                            fma(-t3, t81, 2.0 * t92),
-                            t5
-                                * fma(
-                                    2.0 * t1,
-                                    fma(t2, t75, -t66),
-                                    t0 * fma(-2.0 * t3, t61, 2.0 * t76),
-                                ),
-                        ),
-                    ),
-                    2.0 * t2 * t95,
-                ),
-            ),
-        );
-    let t173 = t2 * t109;
-    let t174 = t3 * fma(-2.0 * t3, t108, t2 * t104);
-    let t175 = p.o3z * t3 * t116;
-    let t176 = fma(-2.0, t106, t62);
-    let t177 = fma(2.0, t74, -t57);
-    let t178 = fma(-2.0, t64, t105);
-    let t179 = p.o3z * p.o6z * p.m6 * t5;
-    let t180 = t5 * t176;
-    let t181 = t1
-        * fma(
-            2.0 * t0,
-            fma(
-                t6 * t8 * t9,
-                fma(-4.0 * p.i6xx * t4, t5, 4.0 * p.i6zz * t4 * t5),
-                fma(-t5, t99, t4 * t4 * t72),
-            ),
-            fma(
-                t1,
-                fma(2.0, t180, 2.0 * t4 * t96),
-                2.0 * t3
-                    * fma(
-                        t1,
-                        -2.0 * p.o4z * p.o6z * p.m6 * t2 * t5 - t179,
-                        fma(
-                            -2.0 * p.o4z * p.o6z * p.m6 * t0 * t3,
-                            t5,
-                            fma(
-                                t5,
-                                fma(
-                                    2.0 * t1,
-                                    fma(t2, t177, t3 * t178),
-                                    t0 * fma(2.0 * t3, t177, 2.0 * t2 * t176),
-                                ),
-                                t4 * t78,
-                            ),
-                        ),
-                    ),
-            ),
-        );
-    let t182 = t3
-        * fma(
-            2.0 * t2,
-            fma(t5, fma(2.0, t59, -t73), fma(t4, t107, p.o4z * p.o6z * p.m6 * t5)),
-            fma(t3, fma(2.0 * t4, t61, 2.0 * t180), 2.0 * t179),
-        );
-    let t183 = t4 * t110;
-    let t184 = t5 * t178;
-    let t185 = fma(-2.0 * t4 * t7 * t8 * t9, t58, 2.0 * t5 * t6 * t7 * t50);
-    let t186 = fma(-2.0 * t5 * t7 * t8 * t9, t63, 2.0 * t4 * t6 * t7 * t50);
-    let t187 = fma(-2.0 * t4 * t7 * t8 * t9, t63, 2.0 * t5 * t6 * t7 * t68);
-    let t188 = fma(2.0 * t5, t185, 2.0 * t6 * t7 * t68);
-    let t189 = t1
-        * fma(
-            2.0 * t0,
-            fma(-t7 * t8 * t9, t101, 2.0 * t4 * t5 * t6 * t7 * t68),
-            fma(
-                t1,
-                t188,
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(-2.0 * t2 * t7 * t8 * t9, t58, 2.0 * t3 * t6 * t7 * t50),
-                        fma(
-                            t0,
-                            fma(-2.0 * t3 * t7 * t8 * t9, t58, 2.0 * t2 * t6 * t7 * t68),
-                            t5
-                                * fma(
-                                    2.0 * t1,
-                                    fma(t2, t186, t3 * t187),
-                                    t0 * fma(2.0 * t3, t186, 2.0 * t2 * t185),
-                                ),
-                        ),
-                    ),
-            ),
-        );
-    let t190 = t3
-        * fma(
-            2.0 * t2,
-            fma(
-                -t7 * t8 * t9,
-                t63,
-                t5 * fma(-2.0 * t5 * t7 * t8 * t9, t58, 2.0 * t4 * t6 * t7 * t68),
-            ),
-            t3 * t188,
-        );
-    let t191 = t5 * t187;
-    let t192 = p.i6xx * t8 * t9;
-    let t193 = p.i6zz * t8 * t9;
-    let t194 = fma(-2.0, t192, 2.0 * t193);
-    let t195 = fma(t7 * t7, t194, fma(-4.0, t193, 4.0 * t192));
-    let t196 = fma(
-        2.0 * t4 * t6 * t8 * t8,
-        t58,
-        fma(-2.0 * t4 * t6 * t9 * t9, t58, t5 * t195),
+    let t51_f = fma(
+        -t375 * t379,
+        t379,
+        fma(-t369 * t374, t374, fma(-t357 * t368, t368, p.i6yy)),
     );
-    let t197 = fma(
-        2.0 * t5 * t6 * t8 * t8,
-        t63,
-        fma(-2.0 * t5 * t6 * t9 * t9, t63, t4 * t195),
-    );
-    let t198 = fma(-2.0, t193, 2.0 * t192);
-    let t199 = t7 * t7 * t198;
-    let t200 = fma(-4.0, t192, 4.0 * t193) + t199;
-    let t201 = fma(
-        2.0 * t4 * t6 * t8 * t8,
-        t63,
-        fma(-2.0 * t4 * t6 * t9 * t9, t63, t5 * t200),
-    );
-    let t202 = fma(-t6 * t9 * t9, t58, t6 * t8 * t8 * t58);
-    let t203 = fma(2.0 * t5, t196, fma(-4.0, t192, 4.0 * t193) + t199);
-    let t204 = t1
-        * fma(
-            2.0 * t0,
-            fma(t6 * t8 * t8, t101, fma(-t6 * t9 * t9, t101, t4 * t5 * t200)),
-            fma(
-                t1,
-                t203,
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(2.0 * t2, t202, t3 * t195),
-                        fma(
-                            t0,
-                            fma(2.0 * t3, t202, t2 * t200),
-                            t5
-                                * fma(
-                                    2.0 * t1,
-                                    fma(t2, t197, t3 * t201),
-                                    t0 * fma(2.0 * t3, t197, 2.0 * t2 * t196),
-                                ),
-                        ),
-                    ),
-            ),
-        );
-    let t205 = t3
-        * fma(
-            2.0 * t2,
-            fma(
-                t5,
-                fma(
-                    2.0 * t5 * t6 * t8 * t8,
-                    t58,
-                    fma(-2.0 * t5 * t6 * t9 * t9, t58, t4 * t200),
-                ),
-                fma(-t6 * t9 * t9, t63, t6 * t8 * t8 * t63),
-            ),
-            t3 * t203,
-        );
-    let t206 = t5 * t201;
-    let t207 = t1 * t135;
-    let t208 = t1 * fma(t2, t128, -t131);
-    let t209 = t0 * fma(-t3, t134, t124);
-    let t210 = fma(t7, t125 - t132, t127);
-    let t211 = t1 * fma(t3, fma(t7, fma(t4 * t6, t68, -t119), -t122), t2 * t210);
-    let t212 = t0
-        * fma(
-            t2,
-            fma(-p.o6z * p.m6 * t5, t22, t7 * fma(-t5 * t8 * t9, t63, t118)),
-            t3 * t210,
-        );
-    let t213 = fma(-t4 * t7 * t7, t50, t6 * t120);
-    let t214 = t1 * fma(t3, fma(-t5 * t7 * t7, t68, t6 * t126), t2 * t213);
-    let t215 = t0 * fma(t2, fma(-t5 * t7 * t7, t50, t6 * t133), t3 * t213);
-    let t216 = fma(t5 * t8 * t8, t58, fma(-t5 * t9 * t9, t58, t4 * t6 * t194));
-    let t217 = t1
-        * fma(
-            t3 * t7,
-            fma(t4 * t8 * t8, t58, fma(-t4 * t9 * t9, t58, t5 * t6 * t198)),
-            t2 * t7 * t216,
-        );
-    let t218 = t0
-        * fma(
-            t2 * t7,
-            fma(t4 * t8 * t8, t63, fma(-t4 * t9 * t9, t63, t5 * t6 * t194)),
-            t3 * t7 * t216,
-        );
-    let t219 = t0 * t137;
-    let t220 = t0 * t144;
-    let t221 = t220 - t21;
-    let t222 = p.i6zz * t221;
-    let t223 = t7
-        * fma(t8 * t9, fma(p.i6xx, t20 - t19, t222), t6 * fma(-t1, t140, t0 * t142));
-    let t224 = p.o6z * p.m6 * fma(-t1, t150, t0 * t153);
-    let t225 = t0 * fma(-t3 * t5, t50, t141);
-    let t226 = t19 + t220;
-    let t227 = p.i6zz * t226;
-    let t228 = t8 * t9 * fma(p.i6xx, t164, t227);
-    let t229 = t7 * fma(t6, fma(t1, fma(t2 * t5, t68, -t139), t225), t228);
-    let t230 = t1 * fma(t2 * t4, t121, -t149);
-    let t231 = p.o6z * p.m6 * fma(t0, fma(-t3 * t4, t22, t151), t230);
-    let t232 = t6 * t148;
-    let t233 = t7 * t7 * t143;
-    let t234 = t7
-        * fma(
-            t8 * t8,
-            t147,
-            fma(
-                -t9 * t9,
-                t147,
-                t6
-                    * fma(
-                        t1,
-                        fma(t3 * t5, t198, t2 * t4 * t194),
-                        t0 * fma(t3 * t4, t194, t2 * t5 * t194),
-                    ),
-            ),
-        );
-    let t235 = t1 * t37;
-    let t236 = t0 * t156;
-    let t237 = t1 * t160;
-    let t238 = t0 * t162;
-    let t239 = t9 * fma(p.i6zz, t238 - t237, p.i6xx * (t236 - t235));
-    let t240 = p.i5zz * t221;
-    let t241 = t9
-        * fma(
-            p.i6zz,
-            fma(t1, t35 - t159, t0 * (t161 - t155)),
-            p.i6xx * fma(t1, t157 - t36, t0 * (t39 - t38)),
-        );
-    let t242 = p.i5zz * t226;
-    let t243 = t9 * fma(p.i6zz, t235 + t238, p.i6xx * (t236 + t237));
-    let t244 = t2 * t5 * t7 * t8;
-    let t245 = t3 * t4 * t7 * t8;
-    let t246 = t2 * t4 * t7 * t8;
-    let t247 = t3 * t5 * t7 * t8;
-    let t248 = t8 * t163;
-    let t249 = t26 - t27;
-    let t250 = t32 + t33;
-    let t251 = t9
-        * fma(
-            p.i6zz,
-            fma(t1, fma(t3, t249, t2 * t34), t0 * fma(t3, t34, t2 * t28)),
-            p.i6xx * fma(t1, fma(t2, t250, t3 * t28), t0 * fma(t3, t250, t2 * t249)),
-        );
-    let t252 = p.i6yy * t7 * (t18 - t17);
-    let t253 = p.i6yy * t7 * t145;
-    let t254 = p.i6yy * t6 * t164;
-    let t255 = p.o6z * p.m6 * t2 * t4;
-    let t256 = fma(-2.0, t255, -2.0 * t3 * t166);
-    let t257 = p.o3z * fma(-2.0, t255, 2.0 * p.o6z * p.m6 * t3 * t5);
-    let t258 = t7 * t9 * t9 * t58;
-    let t259 = t7 * t8 * t8 * t58;
-    let t260 = p.i6yy * t7;
-    let t261 = fma(0.5, t170, 0.5 * t169);
-    let t262 = fma(0.5, t174, fma(0.5, t173, fma(0.5, t172, t171))) - t175;
-    let t263 = fma(0.5, t184, fma(0.5, t183, fma(0.5, t182, 0.5 * t181)));
-    let t264 = fma(0.5, t191, fma(0.5, t190, 0.5 * t189));
-    let t265 = fma(0.5, t206, fma(0.5, t205, fma(0.5, t204, t192 - t193)));
-    let t266 = fma(0.5, t219, fma(0.5, t209, fma(-0.5, t207, 0.5 * t208)));
-    let t267 = fma(0.5, t224, fma(0.5, t223, fma(0.5, t212, 0.5 * t211)));
-    let t0_f = fma(0.5, t239, fma(0.5, t222, fma(0.5, t215, 0.5 * t214)));
-    let t268 = fma(0.5, t240, t0_f);
-    let t269 = fma(0.5, t252, fma(0.5, t218, 0.5 * t217));
-    let t270 = fma(0.5, t231, fma(0.5, t229, fma(0.5, t212, 0.5 * t211)));
-    let t1_f = fma(0.5, t241, fma(0.5, t227, fma(0.5, t215, 0.5 * t214)));
-    let t271 = fma(0.5, t242, t1_f);
-    let t272 = fma(0.5, t253, fma(0.5, t218, 0.5 * t217));
-    let t2_f = fma(0.5, t242, fma(-0.5, t233, fma(0.5, t232, 0.5 * t227)));
-    let t273 = fma(0.5, t243, t2_f);
-    let t274 = fma(0.5, t253, 0.5 * t234);
-    let t275 = fma(0.5, t254, fma(0.5, t251, 0.5 * t248));
-    let t276 = fma(-0.5, t219, fma(0.5, t209, fma(0.5, t208, 0.5 * t207)));
-    let t277 = fma(-0.5, t224, fma(-0.5, t223, fma(0.5, t212, 0.5 * t211)));
-    let t3_f = fma(-0.5, t239, fma(-0.5, t222, fma(0.5, t215, 0.5 * t214)));
-    let t278 = fma(-0.5, t240, t3_f);
-    let t279 = fma(-0.5, t252, fma(0.5, t218, 0.5 * t217));
-    let t280 = fma(0.5, t257, -t84);
-    let t281 = dq5 * t6 * t7 * t50;
-    let t282 = dq6 * t7 * t7 * t194;
-    let t283 = dq2 * p.o3z * t256;
-    let t284 = fma(p.o3z * p.o6z * p.m6, t16, -t84);
-    let t285 = dq2 * t6 * t7 * t50;
-    let t286 = dq3 * t6 * t7 * t50;
-    let t287 = dq4 * t6 * t7 * t50;
-    let t288 = dq5 * t6 * t8 * t9 * t58;
-    let t289 = fma(-0.5, t260, fma(-0.5, t258, 0.5 * t259));
-    let t290 = dq6 * t289;
-    let t291 = dq2 * t7 * t7 * t194;
-    let t292 = dq3 * t7 * t7 * t194;
-    let t293 = dq4 * t7 * t7 * t194;
-    let t294 = dq5 * t289;
-    let t295 = fma(-0.5, t209, fma(-0.5, t208, fma(-0.5, t207, 0.5 * t219)));
-    let t296 = fma(-0.5, t231, fma(-0.5, t229, fma(0.5, t212, 0.5 * t211)));
-    let t4_f = fma(-0.5, t241, fma(-0.5, t227, fma(0.5, t215, 0.5 * t214)));
-    let t297 = fma(-0.5, t242, t4_f);
-    let t298 = fma(-0.5, t253, fma(0.5, t218, 0.5 * t217));
-    let t299 = dq4 * p.o4z * p.o6z * p.m6 * t4;
-    let t300 = dq2 * p.o4z * p.o6z * p.m6 * t4;
-    let t301 = dq3 * p.o4z * p.o6z * p.m6 * t4;
-    let t302 = fma(0.5, t224, fma(-0.5, t212, fma(-0.5, t211, 0.5 * t223)));
-    let t303 = fma(0.5, t231, fma(-0.5, t212, fma(-0.5, t211, 0.5 * t229)));
-    let t5_f = fma(-0.5, t242, fma(-0.5, t233, fma(-0.5, t227, 0.5 * t232)));
-    let t304 = fma(-0.5, t243, t5_f);
-    let t305 = fma(-0.5, t253, 0.5 * t234);
-    let t6_f = fma(0.5, t239, fma(-0.5, t215, fma(-0.5, t214, 0.5 * t222)));
-    let t306 = fma(0.5, t240, t6_f);
-    let t7_f = fma(0.5, t241, fma(-0.5, t215, fma(-0.5, t214, 0.5 * t227)));
-    let t307 = fma(0.5, t242, t7_f);
-    let t8_f = fma(0.5, t242, fma(0.5, t233, fma(-0.5, t232, 0.5 * t227)));
-    let t308 = fma(0.5, t243, t8_f);
-    let t309 = fma(-0.5, t254, fma(0.5, t251, 0.5 * t248));
-    let t310 = fma(0.5, t260, fma(-0.5, t258, 0.5 * t259));
-    let t311 = dq6 * t310;
-    let t312 = t192 - t193;
-    let t313 = fma(-0.5, t218, fma(-0.5, t217, 0.5 * t252));
-    let t314 = fma(-0.5, t218, fma(-0.5, t217, 0.5 * t253));
-    let t315 = fma(-0.5, t234, 0.5 * t253);
-    let t316 = fma(-0.5, t251, fma(-0.5, t248, 0.5 * t254));
-    let t317 = fma(-0.5, t260, fma(-0.5, t259, 0.5 * t258));
-    let t318 = dq5 * t317;
-    let t9_f = fma(
-        t5,
-        t110,
-        fma(
-            t3,
-            t109,
-            fma(
-                t1,
-                t103,
-                p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t40 + t42 + t45 + t90,
-            ),
-        ),
-    );
-    let t10_f = fma(
-        p.o3y,
-        fma(2.0, t114, t112),
-        fma(
-            p.o3z,
-            fma(2.0 * t2, t116, t115),
-            fma(
-                p.o2y,
-                fma(
-                    2.0,
-                    t114,
-                    fma(2.0, t112, p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6)),
-                ),
-                t9_f,
-            ),
-        ),
-    );
-    let t319 = fma(p.o5y * p.o5y, t113, t10_f) + t117;
-    let t320 = 1.0 / t319;
-    let t321 = fma(t1, t130, t136) * t320;
-    let t322 = fma(t1, t137, t136) * t320;
-    let t323 = fma(p.o6z * p.m6, fma(t1, t153, t0 * t150), t7 * t148) * t320;
-    let t324 = fma(p.i5zz, t145, fma(t9, t163, t146)) * t320;
-    let t325 = p.i6yy * t7 * t164 * t320;
-    let t326 = fma(
-        -t319 * t321,
-        t321,
-        fma(
-            p.o3z,
-            fma(-2.0 * p.o6z * p.m6 * t3, t4, fma(2.0 * t2, t166, t115)),
-            p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t40 + t42 + t46 + t51,
-        ) + t167,
-    );
-    let t327 = 1.0 / t326;
-    let t328 = t327
-        * fma(
-            -t319 * t321,
-            t322,
-            fma(
-                p.o3z,
-                fma(p.m3 * p.c3z, t2, p.o6z * p.m6 * t12),
-                fma(
-                    p.o4z,
-                    fma(p.o3z * t2, t88, fma(-2.0, t165, t89)),
-                    p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51,
-                ),
-            ),
-        );
-    let t329 = t327
-        * fma(
-            -t319 * t321,
-            t323,
-            fma(
-                p.o6z * p.m6,
-                fma(p.o3z, t12, p.o6z - t43),
-                p.i4yy + p.i5yy + p.i6yy + t51,
-            ),
-        );
-    let t330 = t327 * fma(-t319 * t321, t324, t168);
-    let t331 = t327 * fma(-t319 * t321, t325, t44);
-    let t332 = fma(
-        -t326 * t328,
-        t328,
-        fma(
-            -t319 * t322,
-            t322,
-            p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51 + t167,
-        ),
-    );
-    let t333 = 1.0 / t332;
-    let t334 = t333
-        * fma(
-            -t326 * t328,
-            t329,
-            fma(
-                -t319 * t322,
-                t323,
-                fma(p.o6z * p.m6, p.o6z - t43, p.i4yy + p.i5yy + p.i6yy + t51),
-            ),
-        );
-    let t335 = t333 * fma(-t326 * t328, t330, fma(-t319 * t322, t324, t168));
-    let t336 = t333 * fma(-t326 * t328, t331, fma(-t319 * t322, t325, t44));
-    let t337 = fma(
-        -t332 * t334,
-        t334,
-        fma(
-            -t326 * t329,
-            t329,
-            fma(-t319 * t323, t323, p.i4yy + p.i5yy + p.i6yy + t46 + t51),
-        ),
-    );
-    let t338 = 1.0 / t337;
-    let t339 = t338
-        * fma(
-            -t332 * t334,
-            t335,
-            fma(-t326 * t329, t330, fma(-t319 * t323, t324, t168)),
-        );
-    let t340 = t338
-        * fma(-t332 * t334, t336, fma(-t326 * t329, t331, fma(-t319 * t323, t325, t44)));
-    let t11_f = fma(
-        -t332 * t335,
-        t335,
-        fma(-t326 * t330, t330, fma(-t319 * t324, t324, p.i5zz + t45 + t117)),
-    );
-    let t341 = fma(-t337 * t339, t339, t11_f);
-    let t342 = 1.0 / t341;
-    let t343 = t342
-        * fma(
-            -t337 * t339,
-            t340,
-            fma(-t332 * t335, t336, fma(-t326 * t330, t331, -t319 * t324 * t325)),
-        );
-    let t12_f = fma(
-        -t332 * t336,
-        t336,
-        fma(-t326 * t331, t331, fma(-t319 * t325, t325, p.i6yy)),
-    );
-    let t344 = 1.0 / fma(-t341 * t343, t343, fma(-t337 * t340, t340, t12_f));
-    let t345 = -t321;
-    let t346 = fma(-t328, t345, -t322);
-    let t347 = -t328;
-    let t348 = fma(-t334, t346, fma(-t329, t345, -t323));
-    let t349 = fma(-t334, t347, -t329);
-    let t350 = -t334;
-    let t351 = fma(-t339, t348, fma(-t335, t346, fma(-t330, t345, -t324)));
-    let t352 = fma(-t339, t349, fma(-t335, t347, -t330));
-    let t353 = fma(-t339, t350, -t335);
-    let t354 = -t339;
-    let t13_f = fma(-t340, t348, fma(-t336, t346, fma(-t331, t345, -t325)));
-    let t355 = fma(-t343, t351, t13_f);
-    let t356 = fma(-t343, t352, fma(-t340, t349, fma(-t336, t347, -t331)));
-    let t357 = fma(-t343, t353, fma(-t340, t350, -t336));
-    let t358 = fma(-t343, t354, -t340);
-    let t359 = -t343;
-    let t14_f = fma(
-        t342 * t351,
-        t352,
-        fma(t338 * t348, t349, fma(t333 * t346, t347, t327 * t345)),
-    );
-    let t360 = fma(t344 * t355, t356, t14_f);
-    let t361 = fma(
-        t344 * t355,
-        t357,
-        fma(t342 * t351, t353, fma(t338 * t348, t350, t333 * t346)),
-    );
-    let t362 = fma(t344 * t355, t358, fma(t342 * t351, t354, t338 * t348));
-    let t363 = fma(t344 * t355, t359, t342 * t351);
-    let t364 = t344 * t355;
-    let t365 = fma(
-        t344 * t356,
-        t357,
-        fma(t342 * t352, t353, fma(t338 * t349, t350, t333 * t347)),
-    );
-    let t366 = fma(t344 * t356, t358, fma(t342 * t352, t354, t338 * t349));
-    let t367 = fma(t344 * t356, t359, t342 * t352);
-    let t368 = t344 * t356;
-    let t369 = fma(t344 * t357, t358, fma(t342 * t353, t354, t338 * t350));
-    let t370 = fma(t344 * t357, t359, t342 * t353);
-    let t371 = t344 * t357;
-    let t372 = fma(t344 * t358, t359, t342 * t354);
-    let t373 = t344 * t358;
-    let t374 = t344 * t359;
-    let t15_f = fma(dq5, t264, fma(dq4, t263, fma(dq3, t262, dq2 * t261)));
-    let t375 = fma(dq6, t265, t15_f);
-    let t16_f = fma(
-        dq5,
-        t278,
-        fma(dq4, t277, fma(dq3, t276, dq1 * fma(-0.5, t170, -0.5 * t169))),
-    );
-    let t376 = fma(-t321, t375, fma(dq6, t279, t16_f));
-    let t17_f = fma(
-        dq5,
-        t297,
-        fma(
-            dq4,
-            t296,
-            fma(
-                dq2,
-                t295,
-                dq1 * fma(-0.5, t174, fma(-0.5, t173, fma(-0.5, t172, t175 - t171))),
-            ),
-        ),
-    );
-    let t377 = fma(-t328, t376, fma(-t322, t375, fma(dq6, t298, t17_f)));
-    let t18_f = fma(
-        dq5,
-        t304,
-        fma(
-            dq3,
-            t303,
-            fma(
-                dq2,
-                t302,
-                dq1 * fma(-0.5, t184, fma(-0.5, t183, fma(-0.5, t182, -0.5 * t181))),
-            ),
-        ),
-    );
-    let t19_f = fma(-t329, t376, fma(-t323, t375, fma(dq6, t305, t18_f)));
-    let t378 = fma(-t334, t377, t19_f);
-    let t20_f = fma(
-        dq4,
-        t308,
-        fma(
-            dq3,
-            t307,
-            fma(dq2, t306, dq1 * fma(-0.5, t191, fma(-0.5, t190, -0.5 * t189))),
-        ),
-    );
-    let t21_f = fma(-t330, t376, fma(-t324, t375, fma(dq6, t309, t20_f)));
-    let t379 = fma(-t339, t378, fma(-t335, t377, t21_f));
-    let t22_f = fma(
-        dq4,
-        t315,
-        fma(
-            dq3,
-            t314,
-            fma(
-                dq2,
-                t313,
-                dq1 * fma(-0.5, t206, fma(-0.5, t205, fma(-0.5, t204, t193 - t192))),
-            ),
-        ),
-    );
-    let t23_f = fma(-t331, t376, fma(-t325, t375, fma(dq5, t316, t22_f)));
-    let t380 = t344 * fma(-t343, t379, fma(-t340, t378, fma(-t336, t377, t23_f)));
-    let t381 = fma(-t343, t380, t342 * t379);
-    let t382 = fma(-t340, t380, fma(-t339, t381, t338 * t378));
-    let t383 = fma(-t336, t380, fma(-t335, t381, fma(-t334, t382, t333 * t377)));
-    let t24_f = fma(-t330, t381, fma(-t329, t382, fma(-t328, t383, t327 * t376)));
-    let t384 = fma(-t331, t380, t24_f);
-    let t25_f = fma(
-        dq4,
-        t267,
-        fma(dq3, t266, fma(dq2, fma(t0, t130, -t207), dq1 * t261)),
-    );
-    let t385 = fma(dq6, t269, fma(dq5, t268, t25_f));
-    let t386 = fma(
-        -t321,
-        t385,
-        fma(0.5, t282, fma(dq4, t280, 0.5 * dq3 * p.o3z * t256) + t281),
-    );
-    let t26_f = fma(dq1, t295, fma(-0.5, t283, fma(0.5, t282, t281))) - t299;
-    let t387 = fma(-t328, t386, fma(-t322, t385, t26_f));
-    let t27_f = fma(
-        dq2,
-        fma(-0.5, t257, t84),
-        fma(dq1, t302, fma(0.5, t282, t281) + t301),
-    );
-    let t388 = fma(-t334, t387, fma(-t329, t386, fma(-t323, t385, t27_f)));
-    let t28_f = fma(
-        -t330,
-        t386,
-        fma(-t324, t385, fma(dq1, t306, -t285) - t286 - t287 + t311),
-    );
-    let t389 = fma(-t339, t388, fma(-t335, t387, t28_f));
-    let t29_f = fma(-0.5, t293, fma(-0.5, t292, fma(-0.5, t291, dq1 * t313))) + t318;
-    let t30_f = fma(-t336, t387, fma(-t331, t386, fma(-t325, t385, t29_f)));
-    let t390 = t344 * fma(-t343, t389, fma(-t340, t388, t30_f));
-    let t391 = fma(-t343, t390, t342 * t389);
-    let t392 = fma(-t340, t390, fma(-t339, t391, t338 * t388));
-    let t393 = fma(-t336, t390, fma(-t335, t391, fma(-t334, t392, t333 * t387)));
-    let t31_f = fma(-t330, t391, fma(-t329, t392, fma(-t328, t393, t327 * t386)));
-    let t394 = fma(-t331, t390, t31_f);
-    let t32_f = fma(dq4, t270, fma(dq3, t208 + t209, fma(dq2, t266, dq1 * t262)));
-    let t395 = fma(dq6, t272, fma(dq5, t271, t32_f));
-    let t33_f = fma(0.5, t283, fma(dq1, t276, fma(0.5, t282, t281)));
-    let t396 = fma(
-        -t321,
+    let t387 = 1.0 / fma(-t384 * t386, t386, fma(-t380 * t383, t383, t51_f));
+    let t388 = -t364;
+    let t389 = fma(-t371, t388, -t365);
+    let t390 = -t371;
+    let t391 = fma(-t377, t389, fma(-t372, t388, -t366));
+    let t392 = fma(-t377, t390, -t372);
+    let t393 = -t377;
+    let t394 = fma(-t382, t391, fma(-t378, t389, fma(-t373, t388, -t367)));
+    let t395 = fma(-t382, t392, fma(-t378, t390, -t373));
+    let t396 = fma(-t382, t393, -t378);
+    let t397 = -t382;
+    let t52_f = fma(-t383, t391, fma(-t379, t389, fma(-t374, t388, -t368)));
+    let t398 = fma(-t386, t394, t52_f);
+    let t399 = fma(-t386, t395, fma(-t383, t392, fma(-t379, t390, -t374)));
+    let t400 = fma(-t386, t396, fma(-t383, t393, -t379));
+    let t401 = fma(-t386, t397, -t383);
+    let t402 = -t386;
+    let t53_f = fma(
+        t385 * t394,
         t395,
+        fma(t381 * t391, t392, fma(t376 * t389, t390, t370 * t388)),
+    );
+    let t403 = fma(t387 * t398, t399, t53_f);
+    let t404 = fma(
+        t387 * t398,
+        t400,
+        fma(t385 * t394, t396, fma(t381 * t391, t393, t376 * t389)),
+    );
+    let t405 = fma(t387 * t398, t401, fma(t385 * t394, t397, t381 * t391));
+    let t406 = fma(t387 * t398, t402, t385 * t394);
+    let t407 = t387 * t398;
+    let t408 = fma(
+        t387 * t399,
+        t400,
+        fma(t385 * t395, t396, fma(t381 * t392, t393, t376 * t390)),
+    );
+    let t409 = fma(t387 * t399, t401, fma(t385 * t395, t397, t381 * t392));
+    let t410 = fma(t387 * t399, t402, t385 * t395);
+    let t411 = t387 * t399;
+    let t412 = fma(t387 * t400, t401, fma(t385 * t396, t397, t381 * t393));
+    let t413 = fma(t387 * t400, t402, t385 * t396);
+    let t414 = t387 * t400;
+    let t415 = fma(t387 * t401, t402, t385 * t397);
+    let t416 = t387 * t401;
+    let t417 = t387 * t402;
+    let t418 = fma(-t358, t364, fma(0.5, t355, 0.5 * t354));
+    let t419 = fma(
+        -t371,
+        t418,
+        fma(-t358, t365, fma(-0.5, t351, fma(-0.5, t348, fma(0.5, t340, 0.5 * t339)))),
+    );
+    let t420 = fma(
+        -t377,
+        t419,
         fma(
-            dq4,
-            t284,
+            -t372,
+            t418,
             fma(
-                dq3,
-                fma(
-                    -p.o3z * p.o4z * t3,
-                    t88,
-                    p.o3z * fma(-p.m3 * p.c3z, t3, p.o6z * p.m6 * t16),
-                ),
-                t33_f,
+                -t358,
+                t366,
+                fma(-0.5, t322, fma(-0.5, t319, fma(0.5, t310, 0.5 * t309))),
             ),
         ),
     );
-    let t397 = fma(-t328, t396, fma(-t322, t395, fma(0.5, t282, t281) - t299));
-    let t34_f = fma(-t323, t395, fma(dq1, t303, fma(0.5, t282, t281) + t300 + t301));
-    let t398 = fma(-t334, t397, fma(-t329, t396, t34_f));
-    let t35_f = fma(
-        -t330,
-        t396,
-        fma(-t324, t395, fma(dq1, t307, t311 - t285 - t286 - t287)),
-    );
-    let t399 = fma(-t339, t398, fma(-t335, t397, t35_f));
-    let t36_f = fma(-0.5, t293, fma(-0.5, t292, fma(-0.5, t291, t318)));
-    let t37_f = fma(-t331, t396, fma(-t325, t395, fma(dq1, t314, t36_f)));
-    let t400 = t344 * fma(-t343, t399, fma(-t340, t398, fma(-t336, t397, t37_f)));
-    let t401 = fma(-t343, t400, t342 * t399);
-    let t402 = fma(-t340, t400, fma(-t339, t401, t338 * t398));
-    let t403 = fma(-t336, t400, fma(-t335, t401, fma(-t334, t402, t333 * t397)));
-    let t38_f = fma(-t330, t401, fma(-t329, t402, fma(-t328, t403, t327 * t396)));
-    let t404 = fma(-t331, t400, t38_f);
-    let t39_f = fma(
-        dq4,
+    let t54_f = fma(-0.5, t278, fma(0.5, t277, fma(0.5, t274, 0.5 * t273)));
+    let t55_f = fma(
+        -t378,
+        t419,
         fma(
-            p.o6z * p.m6,
-            fma(t0, fma(-t2 * t5, t22, t152), t230),
-            t7 * fma(t6, fma(t1, fma(t3 * t4, t68, -t138), t225), t228),
-        ),
-        fma(dq3, t270, fma(dq2, t267, dq1 * t263)),
-    );
-    let t405 = fma(dq6, t274, fma(dq5, t273, t39_f));
-    let t40_f = fma(dq2, t280, fma(dq1, t277, fma(0.5, t282, t281)));
-    let t406 = fma(
-        -t321,
-        t405,
-        fma(dq4 * p.o6z * p.m6, fma(-p.o4z, t4, p.o3z * t16), fma(dq3, t284, t40_f)),
-    );
-    let t41_f = fma(
-        -t322,
-        t405,
-        fma(dq1, t296, fma(0.5, t282, t281) - t299) - t300 - t301,
-    );
-    let t407 = fma(-t328, t406, t41_f);
-    let t42_f = fma(-t329, t406, fma(-t323, t405, fma(0.5, t282, t281)));
-    let t408 = fma(-t334, t407, t42_f);
-    let t43_f = fma(
-        -t330,
-        t406,
-        fma(-t324, t405, fma(dq1, t308, t311 - t285 - t286 - t287)),
-    );
-    let t409 = fma(-t339, t408, fma(-t335, t407, t43_f));
-    let t44_f = fma(-0.5, t293, fma(-0.5, t292, fma(-0.5, t291, t318)));
-    let t45_f = fma(-t331, t406, fma(-t325, t405, fma(dq1, t315, t44_f)));
-    let t410 = t344 * fma(-t343, t409, fma(-t340, t408, fma(-t336, t407, t45_f)));
-    let t411 = fma(-t343, t410, t342 * t409);
-    let t412 = fma(-t340, t410, fma(-t339, t411, t338 * t408));
-    let t413 = fma(-t336, t410, fma(-t335, t411, fma(-t334, t412, t333 * t407)));
-    let t46_f = fma(-t330, t411, fma(-t329, t412, fma(-t328, t413, t327 * t406)));
-    let t414 = fma(-t331, t410, t46_f);
-    let t47_f = fma(dq4, t273, fma(dq3, t271, fma(dq2, t268, dq1 * t264)));
-    let t415 = fma(
-        dq6,
-        t275,
-        fma(
-            dq5 * t9,
-            fma(
-                p.i6zz,
-                fma(t1, t247 - t246, t0 * (-t244 - t245)),
-                p.i6xx * fma(t1, t246 - t247, t0 * (t244 + t245)),
-            ),
-            t47_f,
+            -t373,
+            t418,
+            fma(-t358, t367, fma(0.5, t287, fma(-0.5, t286, fma(-0.5, t283, t54_f)))),
         ),
     );
-    let t416 = fma(-t321, t415, fma(dq1, t278, t285) + t286 + t287 + t288 + t290);
-    let t417 = fma(
-        -t328,
-        t416,
-        fma(-t322, t415, fma(dq1, t297, t285 + t286 + t287 + t288 + t290)),
+    let t421 = fma(-t382, t420, t55_f);
+    let t56_f = fma(-t379, t419, fma(-t374, t418, fma(-t358, t368, t246)));
+    let t422 = t387 * fma(-t386, t421, fma(-t383, t420, t56_f));
+    let t423 = fma(-t386, t422, t385 * t421);
+    let t424 = fma(-t383, t422, fma(-t382, t423, t381 * t420));
+    let t425 = fma(-t379, t422, fma(-t378, t423, fma(-t377, t424, t376 * t419)));
+    let t57_f = fma(-t373, t423, fma(-t372, t424, fma(-t371, t425, t370 * t418)));
+    let t426 = fma(-t374, t422, t57_f);
+    let t427 = fma(
+        -t356,
+        t364,
+        fma(0.5, fma(-2.0 * p.o2y, t54, 2.0 * t56) + t338, t43 * (t50 + t332)),
     );
-    let t48_f = fma(
-        -t329,
-        t416,
-        fma(-t323, t415, fma(dq1, t304, t285 + t286 + t287 + t288 + t290)),
+    let t428 = fma(-t371, t427, fma(-t356, t365, t353 + t359));
+    let t429 = fma(-t377, t428, fma(-t372, t427, fma(-t356, t366, t325 + t360)));
+    let t58_f = fma(-t378, t428, fma(-t373, t427, fma(-t356, t367, t294 + t361)));
+    let t430 = fma(-t382, t429, t58_f);
+    let t59_f = fma(-t379, t428, fma(-t374, t427, fma(-t356, t368, t245 + t362)));
+    let t431 = t387 * fma(-t386, t430, fma(-t383, t429, t59_f));
+    let t432 = fma(-t386, t431, t385 * t430);
+    let t433 = fma(-t383, t431, fma(-t382, t432, t381 * t429));
+    let t434 = fma(-t379, t431, fma(-t378, t432, fma(-t377, t433, t376 * t428)));
+    let t60_f = fma(-t373, t432, fma(-t372, t433, fma(-t371, t434, t370 * t427)));
+    let t435 = fma(-t374, t431, t60_f);
+    let t61_f = fma(-t63, t329, fma(t61, t331, fma(t43, t332, 0.5 * t338)));
+    let t62_f = fma(0.5, t349, fma(-0.5, t347, fma(0.5, t346, t61_f)));
+    let t436 = fma(-t352, t364, fma(-0.5, t350, t62_f));
+    let t63_f = fma(
+        t57,
+        fma(-0.5, t342, 0.5 * t337),
+        fma(t63, t345, fma(t61, t344, t353 + t359)),
     );
-    let t418 = fma(-t334, t417, t48_f);
-    let t49_f = fma(-t335, t417, fma(-t330, t416, fma(-t324, t415, dq6 * t312)));
-    let t419 = fma(-t339, t418, t49_f);
-    let t50_f = fma(dq4, t317, fma(dq3, t317, fma(dq2, t317, dq1 * t316)));
-    let t51_f = fma(-t331, t416, fma(-t325, t415, fma(dq5, t193 - t192, t50_f)));
-    let t420 = t344 * fma(-t343, t419, fma(-t340, t418, fma(-t336, t417, t51_f)));
-    let t421 = fma(-t343, t420, t342 * t419);
-    let t422 = fma(-t340, t420, fma(-t339, t421, t338 * t418));
-    let t423 = fma(-t336, t420, fma(-t335, t421, fma(-t334, t422, t333 * t417)));
-    let t52_f = fma(-t330, t421, fma(-t329, t422, fma(-t328, t423, t327 * t416)));
-    let t424 = fma(-t331, t420, t52_f);
-    let t53_f = fma(dq4, t274, fma(dq3, t272, fma(dq2, t269, dq1 * t265)));
-    let t425 = fma(dq5, t275, t53_f);
-    let t54_f = fma(0.5, t293, fma(0.5, t292, fma(0.5, t291, dq1 * t279))) + t294;
-    let t426 = fma(-t321, t425, t54_f);
-    let t55_f = fma(dq1, t298, fma(0.5, t293, fma(0.5, t292, 0.5 * t291)) + t294);
-    let t427 = fma(-t328, t426, fma(-t322, t425, t55_f));
-    let t56_f = fma(dq1, t305, fma(0.5, t293, fma(0.5, t292, 0.5 * t291)) + t294);
-    let t428 = fma(-t334, t427, fma(-t329, t426, fma(-t323, t425, t56_f)));
-    let t57_f = fma(dq4, t310, fma(dq3, t310, fma(dq2, t310, dq1 * t309)));
-    let t58_f = fma(-t330, t426, fma(-t324, t425, fma(dq5, t312, t57_f)));
-    let t429 = fma(-t339, t428, fma(-t335, t427, t58_f));
-    let t59_f = fma(-t340, t428, fma(-t336, t427, fma(-t331, t426, -t325 * t425)));
-    let t430 = t344 * fma(-t343, t429, t59_f);
-    let t431 = fma(-t343, t430, t342 * t429);
-    let t432 = fma(-t340, t430, fma(-t339, t431, t338 * t428));
-    let t433 = fma(-t336, t430, fma(-t335, t431, fma(-t334, t432, t333 * t427)));
-    let t60_f = fma(-t330, t431, fma(-t329, t432, fma(-t328, t433, t327 * t426)));
-    let t434 = fma(-t331, t430, t60_f);
-    let t61_f = fma(-t323, t382, fma(-t322, t383, fma(-t321, t384, t320 * t375)));
-    let t62_f = fma(-t323, t392, fma(-t322, t393, fma(-t321, t394, t320 * t385)));
-    let t63_f = fma(-t323, t402, fma(-t322, t403, fma(-t321, t404, t320 * t395)));
-    let t64_f = fma(-t323, t412, fma(-t322, t413, fma(-t321, t414, t320 * t405)));
-    let t65_f = fma(-t323, t422, fma(-t322, t423, fma(-t321, t424, t320 * t415)));
-    let t66_f = fma(-t323, t432, fma(-t322, t433, fma(-t321, t434, t320 * t425)));
-    let t67_f = fma(
-        t338 * t348,
-        t348,
-        fma(t333 * t346, t346, fma(t327 * t345, t345, t320)),
+    let t437 = fma(
+        -t371,
+        t436,
+        fma(-t352, t365, fma(t17, fma(-0.5, t336, 0.5 * t341), t63_f)),
     );
-    let t68_f = fma(
-        t342 * t352,
-        t352,
-        fma(t338 * t349, t349, fma(t333 * t347, t347, t327)),
+    let t64_f = fma(t57, t326, fma(t63, t316, fma(t61, t315, t325 + t360)));
+    let t65_f = fma(-t372, t436, fma(-t352, t366, fma(t17, t327, t64_f)));
+    let t438 = fma(-t377, t437, t65_f);
+    let t66_f = fma(t63, t270, fma(t62, t269, fma(t61, t268, t294 + t361)));
+    let t67_f = fma(-t352, t367, fma(t17, t296, fma(t57, t295, t66_f)));
+    let t439 = fma(-t382, t438, fma(-t378, t437, fma(-t373, t436, t67_f)));
+    let t68_f = fma(t63, t201, fma(t62, t200, fma(t61, t199, t245 + t362)));
+    let t69_f = fma(-t352, t368, fma(t17, t248, fma(t57, t247, t68_f)));
+    let t70_f = fma(-t383, t438, fma(-t379, t437, fma(-t374, t436, t69_f)));
+    let t440 = t387 * fma(-t386, t439, t70_f);
+    let t441 = fma(-t386, t440, t385 * t439);
+    let t442 = fma(-t383, t440, fma(-t382, t441, t381 * t438));
+    let t443 = fma(-t379, t440, fma(-t378, t441, fma(-t377, t442, t376 * t437)));
+    let t71_f = fma(-t373, t441, fma(-t372, t442, fma(-t371, t443, t370 * t436)));
+    let t444 = fma(-t374, t440, t71_f);
+    let t445 = fma(-t324, t364, t323);
+    let t72_f = fma(
+        -t324,
+        t365,
+        fma(
+            t17,
+            fma(t43, t299, fma(-0.5, t311, fma(-0.5, t305, t88 * t297))),
+            fma(t57, fma(t86, t297, fma(0.5, t313, 0.5 * t307)), t323),
+        ),
+    );
+    let t446 = fma(-t371, t445, t72_f);
+    let t73_f = fma(t81, t326, fma(t88, t316, fma(t86, t315, t325 + t360)));
+    let t74_f = fma(-t372, t445, fma(-t324, t366, fma(t24, t327, t73_f)));
+    let t447 = fma(-t377, t446, t74_f);
+    let t75_f = fma(t88, t270, fma(t87, t269, fma(t86, t268, t294 + t361)));
+    let t76_f = fma(-t324, t367, fma(t24, t296, fma(t81, t295, t75_f)));
+    let t448 = fma(-t382, t447, fma(-t378, t446, fma(-t373, t445, t76_f)));
+    let t77_f = fma(t88, t201, fma(t87, t200, fma(t86, t199, t245 + t362)));
+    let t78_f = fma(-t324, t368, fma(t24, t248, fma(t81, t247, t77_f)));
+    let t79_f = fma(-t383, t447, fma(-t379, t446, fma(-t374, t445, t78_f)));
+    let t449 = t387 * fma(-t386, t448, t79_f);
+    let t450 = fma(-t386, t449, t385 * t448);
+    let t451 = fma(-t383, t449, fma(-t382, t450, t381 * t447));
+    let t452 = fma(-t379, t449, fma(-t378, t450, fma(-t377, t451, t376 * t446)));
+    let t80_f = fma(-t373, t450, fma(-t372, t451, fma(-t371, t452, t370 * t445)));
+    let t453 = fma(-t374, t449, t80_f);
+    let t454 = fma(-t291, t364, t290);
+    let t81_f = fma(-t291, t365, fma(t17, t293, fma(t57, t292, t290)));
+    let t455 = fma(-t371, t454, t81_f);
+    let t82_f = fma(-t291, t366, fma(t24, t293, fma(t81, t292, t290)));
+    let t456 = fma(-t377, t455, fma(-t372, t454, t82_f));
+    let t83_f = fma(
+        -t378,
+        t455,
+        fma(-t373, t454, fma(-t291, t367, dq6 * fma(-p.i6zz * t7, t8, p.i6xx * t7 * t8))),
+    );
+    let t457 = fma(-t382, t456, t83_f);
+    let t84_f = fma(0.5, t211, fma(0.5, t204, fma(0.5, t203, 0.5 * t202)));
+    let t85_f = fma(0.5, t224, fma(-0.5, t223, fma(-0.5, t212, t84_f)));
+    let t86_f = fma(t116, t199, fma(t115, t198, fma(t114, t197, t113 * t196)));
+    let t87_f = fma(
+        t23,
+        fma(0.5, t230, fma(-0.5, t229, t85_f)),
+        fma(t118, t201, fma(t117, t200, t86_f)),
+    );
+    let t88_f = fma(
+        t106,
+        fma(0.5, t238, fma(-0.5, t237, fma(-0.5, t219, 0.5 * t220))),
+        fma(t105, t247, fma(t26, t246, t87_f)),
+    );
+    let t89_f = fma(-t374, t454, fma(-t291, t368, fma(t107, t248, t88_f)));
+    let t458 = t387 * fma(-t386, t457, fma(-t383, t456, fma(-t379, t455, t89_f)));
+    let t459 = fma(-t386, t458, t385 * t457);
+    let t460 = fma(-t383, t458, fma(-t382, t459, t381 * t456));
+    let t461 = fma(-t379, t458, fma(-t378, t459, fma(-t377, t460, t376 * t455)));
+    let t90_f = fma(-t373, t459, fma(-t372, t460, fma(-t371, t461, t370 * t454)));
+    let t462 = fma(-t374, t458, t90_f);
+    let t463 = fma(-t242, t364, t241);
+    let t91_f = fma(-t242, t365, fma(t17, t244, fma(t57, t243, t241)));
+    let t464 = fma(-t371, t463, t91_f);
+    let t92_f = fma(-t242, t366, fma(t24, t244, fma(t81, t243, t241)));
+    let t465 = fma(-t377, t464, fma(-t372, t463, t92_f));
+    let t93_f = fma(t158, t166, fma(t155, t171, fma(t154, t170, t153 * t169)));
+    let t94_f = fma(0.5, t203, fma(0.5, t202, fma(-t157, t167, t93_f)));
+    let t95_f = fma(-0.5, t212, fma(0.5, t211, fma(0.5, t204, t94_f)));
+    let t96_f = fma(0.5, t229, fma(-0.5, t224, fma(0.5, t223, t95_f)));
+    let t97_f = fma(-0.5, t219, fma(t155, t165, fma(-t153, t167, p.m6 * t157)));
+    let t98_f = fma(
+        t106,
+        fma(-0.5, t238, fma(0.5, t237, fma(0.5, t220, t97_f))),
+        fma(t105, t243, fma(t26, t242, t23 * fma(-0.5, t230, t96_f))),
+    );
+    let t99_f = fma(-t373, t463, fma(-t242, t367, fma(t107, t244, t98_f)));
+    let t466 = fma(-t382, t465, fma(-t378, t464, t99_f));
+    let t100_f = fma(-t383, t465, fma(-t379, t464, fma(-t374, t463, -t242 * t368)));
+    let t467 = t387 * fma(-t386, t466, t100_f);
+    let t468 = fma(-t386, t467, t385 * t466);
+    let t469 = fma(-t383, t467, fma(-t382, t468, t381 * t465));
+    let t470 = fma(-t379, t467, fma(-t378, t468, fma(-t377, t469, t376 * t464)));
+    let t101_f = fma(-t373, t468, fma(-t372, t469, fma(-t371, t470, t370 * t463)));
+    let t471 = fma(-t374, t467, t101_f);
+    let t102_f = fma(-t366, t424, fma(-t365, t425, fma(-t364, t426, t358 * t363)));
+    let t103_f = fma(-t366, t433, fma(-t365, t434, fma(-t364, t435, t356 * t363)));
+    let t104_f = fma(-t366, t442, fma(-t365, t443, fma(-t364, t444, t352 * t363)));
+    let t105_f = fma(-t366, t451, fma(-t365, t452, fma(-t364, t453, t324 * t363)));
+    let t106_f = fma(-t366, t460, fma(-t365, t461, fma(-t364, t462, t291 * t363)));
+    let t107_f = fma(-t366, t469, fma(-t365, t470, fma(-t364, t471, t242 * t363)));
+    let t108_f = fma(
+        t381 * t391,
+        t391,
+        fma(t376 * t389, t389, fma(t370 * t388, t388, t363)),
+    );
+    let t109_f = fma(
+        t385 * t395,
+        t395,
+        fma(t381 * t392, t392, fma(t376 * t390, t390, t370)),
     );
     (
         [
@@ -3256,18 +2439,18 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -fma(-t325, t380, fma(-t324, t381, t61_f)),
-                -fma(-t325, t390, fma(-t324, t391, t62_f)),
-                -fma(-t325, t400, fma(-t324, t401, t63_f)),
-                -fma(-t325, t410, fma(-t324, t411, t64_f)),
-                -fma(-t325, t420, fma(-t324, t421, t65_f)),
-                -fma(-t325, t430, fma(-t324, t431, t66_f)),
+                -fma(-t368, t422, fma(-t367, t423, t102_f)),
+                -fma(-t368, t431, fma(-t367, t432, t103_f)),
+                -fma(-t368, t440, fma(-t367, t441, t104_f)),
+                -fma(-t368, t449, fma(-t367, t450, t105_f)),
+                -fma(-t368, t458, fma(-t367, t459, t106_f)),
+                -fma(-t368, t467, fma(-t367, t468, t107_f)),
             ],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t384, -t394, -t404, -t414, -t424, -t434],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t383, -t393, -t403, -t413, -t423, -t433],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t382, -t392, -t402, -t412, -t422, -t432],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t381, -t391, -t401, -t411, -t421, -t431],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t380, -t390, -t400, -t410, -t420, -t430],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t426, -t435, -t444, -t453, -t462, -t471],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t425, -t434, -t443, -t452, -t461, -t470],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t424, -t433, -t442, -t451, -t460, -t469],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t423, -t432, -t441, -t450, -t459, -t468],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t422, -t431, -t440, -t449, -t458, -t467],
         ],
         [
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -3277,36 +2460,36 @@ pub fn state_matrices(
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [
-                fma(t344 * t355, t355, fma(t342 * t351, t351, t67_f)),
-                t360,
-                t361,
-                t362,
-                t363,
-                t364,
+                fma(t387 * t398, t398, fma(t385 * t394, t394, t108_f)),
+                t403,
+                t404,
+                t405,
+                t406,
+                t407,
             ],
-            [t360, fma(t344 * t356, t356, t68_f), t365, t366, t367, t368],
+            [t403, fma(t387 * t399, t399, t109_f), t408, t409, t410, t411],
             [
-                t361,
-                t365,
+                t404,
+                t408,
                 fma(
-                    t344 * t357,
-                    t357,
-                    fma(t342 * t353, t353, fma(t338 * t350, t350, t333)),
+                    t387 * t400,
+                    t400,
+                    fma(t385 * t396, t396, fma(t381 * t393, t393, t376)),
                 ),
-                t369,
-                t370,
-                t371,
+                t412,
+                t413,
+                t414,
             ],
             [
-                t362,
-                t366,
-                t369,
-                fma(t344 * t358, t358, fma(t342 * t354, t354, t338)),
-                t372,
-                t373,
+                t405,
+                t409,
+                t412,
+                fma(t387 * t401, t401, fma(t385 * t397, t397, t381)),
+                t415,
+                t416,
             ],
-            [t363, t367, t370, t372, fma(t344 * t359, t359, t342), t374],
-            [t364, t368, t371, t373, t374, t344],
+            [t406, t410, t413, t415, fma(t387 * t402, t402, t385), t417],
+            [t407, t411, t414, t416, t417, t387],
         ],
     )
 }
@@ -3333,927 +2516,650 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t7 = q5.sin();
     let t8 = q6.cos();
     let t9 = q6.sin();
-    let t10 = t2 * t5;
-    let t11 = t3 * t4;
-    let t12 = -t10 - t11;
-    let t13 = t2 * t4;
-    let t14 = t3 * t5;
-    let t15 = t13 - t14;
-    let t16 = t14 - t13;
-    let t17 = t1 * t12;
-    let t18 = t0 * t16;
-    let t19 = t1 * t15;
-    let t20 = t0 * t12;
-    let t21 = t1 * t16;
-    let t22 = p.o2y + p.o3y + p.o5y;
-    let t23 = t5 * t6 * t8;
-    let t24 = t4 * t9;
-    let t25 = -t23 - t24;
-    let t26 = t5 * t6 * t9;
-    let t27 = t4 * t8;
-    let t28 = t27 - t26;
-    let t29 = t4 * t6 * t8;
-    let t30 = t5 * t9;
-    let t31 = t30 - t29;
-    let t32 = t4 * t6 * t9;
-    let t33 = t5 * t8;
-    let t34 = -t32 - t33;
-    let t35 = t2 * t25;
-    let t36 = t3 * t31;
-    let t37 = t35 + t36;
-    let t38 = t3 * t25;
-    let t39 = t2 * t31;
-    let t40 = p.m2 * p.c2z * p.c2z;
-    let t41 = p.o3z * t2;
-    let t42 = p.m3 * p.c3z * p.c3z;
-    let t43 = p.o4z * t5;
-    let t44 = p.i6yy * t6;
-    let t45 = p.i6xx * t9 * t9;
-    let t46 = p.o6z * p.o6z * p.m6;
-    let t47 = t9 * t9;
-    let t48 = p.i6zz * t9 * t9;
-    let t49 = 1.0 - t47;
-    let t50 = fma(p.i6xx, t49, p.i5xx - p.i5yy - p.i6yy + t48);
-    let t51 = t7 * t7 * t50;
-    let t52 = fma(2.0, t47, -1.0);
-    let t53 = p.i6xx * t52;
-    let t54 = fma(-2.0, t47, 1.0);
-    let t55 = p.i6zz * t54;
-    let t56 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t46 + t51 + t53 + t55;
-    let t57 = t5 * t56;
-    let t58 = p.i6zz - p.i6xx;
-    let t59 = t4 * t6 * t8 * t9 * t58;
-    let t60 = p.o4z * p.o6z * p.m6;
-    let t61 = fma(2.0, t59, t57) + t60;
-    let t62 = t4 * t56;
-    let t63 = p.i6xx - p.i6zz;
-    let t64 = t5 * t6 * t8 * t9 * t63;
-    let t65 = fma(2.0, t64, t62);
-    let t66 = t3 * t65;
-    let t67 = fma(p.o3z * p.o6z, p.m6, fma(2.0, t66, 2.0 * t2 * t61));
-    let t68 = fma(p.i6xx, t47 - 1.0, p.i5yy - p.i5xx + p.i6yy - t48);
-    let t69 = t7 * t7 * t68;
-    let t70 = p.i6xx * t54;
-    let t71 = p.i6zz * t52;
-    let t72 = p.i4xx - p.i4zz + p.i5xx - p.i5zz + t46 + t69 + t70 + t71;
-    let t73 = t5 * t72;
-    let t74 = t4 * t6 * t8 * t9 * t63;
-    let t75 = fma(2.0, t74, t73 - t60);
-    let t76 = t2 * t65;
-    let t77 = fma(t3, t75, t76);
-    let t78 = fma(2.0 * t1, t77, t0 * t67);
-    let t79 = -p.m4 - p.m5 - p.m6;
-    let t80 = p.o4z * t79;
-    let t81 = p.o4z * p.o4z * t79;
-    let t82 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t42 + t46 + t69 + t70
-        + t71 + t81;
-    let t83 = p.m3 * p.c3z;
-    let t84 = t80 - t83;
-    let t85 = p.o4z * p.o6z * p.m6 * t4;
-    let t86 = fma(t6 * t8 * t9, t58, t85);
-    let t87 = t3 * t86;
-    let t88 = fma(2.0, t87, fma(p.o3z, t84, t2 * t82));
-    let t89 = p.m4 + p.m5 + p.m6;
-    let t90 = p.o4z * t89;
-    let t91 = p.o4z * p.o4z * t89;
-    let t92 = p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t42 - t46 + t51 + t53
-        + t55 + t91;
-    let t93 = t2 * t86;
-    let t94 = p.o3z * p.o6z * p.m6 * t4;
-    let t95 = fma(2.0, t93, t3 * t92) + t94;
-    let t96 = fma(t1, t95, fma(t0, t88, t5 * t78));
-    let t97 = fma(p.o6z * p.m6, p.o4z + t41, fma(2.0, t59, t57));
-    let t98 = p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6);
-    let t99 = fma(
-        p.o3z,
-        fma(2.0 * t2, t84, t98),
-        fma(
-            2.0 * t5,
-            t97,
-            p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t40
-                - t42 + t46 + t69 + t70 + t71 + t81,
-        ),
-    );
-    let t100 = p.o6z * p.m6 * (-p.o4z - t41);
-    let t101 = t73 + t100;
-    let t102 = t5 * t5;
-    let t103 = fma(p.i6zz, fma(2.0, t102, -1.0), p.i6xx * fma(-2.0, t102, 1.0));
-    let t104 = fma(t6 * t8 * t9, t103, t4 * t101);
-    let t105 = fma(2.0 * t0, t104, fma(t1, t99, 2.0 * t3 * t96));
-    let t106 = fma(
-        2.0 * t5,
-        t61,
-        p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t42 + t46 + t69 + t70 + t71
-            + t81,
-    );
-    let t107 = t4 * t72;
-    let t108 = t5 * t6 * t8 * t9 * t58;
-    let t109 = fma(2.0, t108, t107);
-    let t110 = fma(t5, t109, fma(t6 * t8 * t9, t63, -t85));
-    let t111 = fma(2.0 * t2, t110, fma(-2.0, t94, t3 * t106));
-    let t112 = fma(2.0, t100, fma(2.0, t74, t73));
-    let t113 = p.m3 + p.m4 + p.m5 + p.m6;
-    let t114 = p.o3y * t113;
-    let t115 = p.m5 + p.m6;
-    let t116 = p.o5y * t115;
-    let t117 = p.o3z * t113;
-    let t118 = t83 + t90;
-    let t119 = p.i6zz * t49;
-    let t120 = t4 * t6 * t50;
-    let t121 = t5 * t8 * t9 * t58;
-    let t122 = t120 + t121;
-    let t123 = -p.o2y - p.o3y - p.o5y;
-    let t124 = p.o6z * p.m6 * t5 * t123;
-    let t125 = fma(
-        p.m3 * p.c3z,
-        p.o2y + p.o3y,
-        fma(t7, t122, p.o4z * fma(p.o3y, t89, fma(p.o2y, t89, t116))) + t124,
-    );
-    let t126 = t2 * t125;
-    let t127 = t4 * t8 * t9 * t58;
-    let t128 = fma(t5 * t6, t68, t127);
-    let t129 = p.o6z * p.m6 * t4 * t123;
-    let t130 = fma(t7, t128, t129);
-    let t131 = t3 * t130;
-    let t132 = fma(
-        p.o2y * p.m2,
-        p.c2z,
-        fma(p.o3z, fma(p.o2y, t113, t114 + t116), t126 + t131),
-    );
-    let t133 = t3 * t125;
-    let t134 = t5 * t6 * t50;
-    let t135 = fma(t4 * t8 * t9, t63, t134);
-    let t136 = fma(p.o6z * p.m6 * t4, t22, t7 * t135);
-    let t137 = fma(t2, t136, t133);
-    let t138 = t0 * t137;
-    let t139 = t126 + t131;
-    let t140 = t2 * t5 * t50;
-    let t141 = t3 * t4 * t50;
-    let t142 = t140 + t141;
-    let t143 = t2 * t4 * t50;
-    let t144 = fma(t3 * t5, t68, t143);
-    let t145 = fma(t1, t144, t0 * t142);
-    let t146 = t10 + t11;
-    let t147 = fma(t1, t146, t18);
-    let t148 = p.i6zz * t147;
-    let t149 = fma(p.i6xx, fma(t0, t15, t17), t148);
-    let t150 = fma(t8 * t9, t149, t6 * t145);
-    let t151 = t3 * t5 * t123;
-    let t152 = fma(t2 * t4, t22, t151);
-    let t153 = t2 * t5 * t123;
-    let t154 = t3 * t4 * t123;
-    let t155 = t153 + t154;
-    let t156 = t23 + t24;
-    let t157 = t3 * t156;
-    let t158 = t39 + t157;
-    let t159 = t2 * t156;
-    let t160 = t29 - t30;
-    let t161 = t3 * t160;
-    let t162 = t159 + t161;
-    let t163 = t2 * t160;
-    let t164 = t38 + t163;
-    let t165 = fma(p.i6zz, fma(t1, t164, t0 * t162), p.i6xx * fma(t1, t158, t0 * t37));
-    let t166 = t20 + t21;
-    let t167 = p.o6z * p.m6 * t5;
-    let t168 = t83 + t90 - t167;
-    let t169 = p.o6z * p.m6 * t3 * t4;
-    let t170 = p.o4z * fma(-2.0, t167, t90);
-    let t171 = t7 * t8 * t9 * t58;
-    let t172 = t0 * t105;
-    let t173 = t1
+    let t10 = p.i6yy * t6;
+    let t11 = -t1;
+    let t12 = t0;
+    let t13 = -t0;
+    let t14 = t2 * t11;
+    let t15 = t3 * t11;
+    let t16 = fma(-t3, t12, t14);
+    let t17 = fma(t2, t12, t15);
+    let t18 = p.o3z * t12;
+    let t19 = p.o2y + p.o3y;
+    let t20 = fma(t2, t13, -t15);
+    let t21 = fma(t3, t13, t14);
+    let t22 = p.o3z * t11;
+    let t23 = fma(-t4, t17, -t5 * t16);
+    let t24 = fma(-t5, t17, t4 * t16);
+    let t25 = fma(p.o4z, t17, t18);
+    let t26 = fma(-t4, t21, -t5 * t20);
+    let t27 = fma(-t5, t21, t4 * t20);
+    let t28 = fma(p.o4z, t21, t22);
+    let t29 = t6 * t23;
+    let t30 = -t7 * t23;
+    let t31 = t7;
+    let t32 = t6;
+    let t33 = p.o5y + t19;
+    let t34 = t6 * t26;
+    let t35 = -t7 * t26;
+    let t36 = fma(-t9, t24, t8 * t29);
+    let t37 = fma(t8, t24, t9 * t29);
+    let t38 = fma(p.o6z, t24, t25);
+    let t39 = t8 * t31;
+    let t40 = t9 * t31;
+    let t41 = fma(-t9, t27, t8 * t34);
+    let t42 = fma(t8, t27, t9 * t34);
+    let t43 = fma(p.o6z, t27, t28);
+    let t44 = p.m3 * p.c3z;
+    let t45 = p.o6z * p.m6 * t5;
+    let t46 = -dq1;
+    let t47 = p.c2z * t12;
+    let t48 = p.c2z * t11;
+    let t49 = fma(p.i2zz * t11, t12, p.i2xx * t11 * t13);
+    let t50 = p.m2 * t47;
+    let t51 = p.o2y * p.m2;
+    let t52 = p.m2 * fma(t48, t48, fma(p.o2y, p.o2y, t47 * t47));
+    let t53 = -p.o2y * t50;
+    let t54 = fma(-t48, t50, t49);
+    let t55 = dq1 * t47;
+    let t56 = -dq2 * t47;
+    let t57 = p.m2 * t55;
+    let t58 = p.m2 * t56;
+    let t59 = p.m2 * fma(t48, t56, fma(p.o2y, t55, t47 * fma(-dq1, p.o2y, dq2 * t48)));
+    let t60 = -t22;
+    let t61 = dq2 + dq3;
+    let t62 = dq3 * t60;
+    let t63 = dq3 * t18;
+    let t64 = fma(t18, t61, -t63);
+    let t65 = dq1 * t60;
+    let t66 = fma(-t60, t61, t62);
+    let t67 = fma(p.c3z, t17, t18);
+    let t68 = fma(p.c3z, t21, t22);
+    let t69 = fma(p.i3zz * t17, t21, p.i3xx * t16 * t20);
+    let t70 = p.m3 * t67;
+    let t71 = p.m3 * t19;
+    let t72 = p.m3 * t68;
+    let t73 = t19 * t19;
+    let t74 = p.m3 * fma(t68, t68, fma(t67, t67, t73));
+    let t75 = -t19 * t70;
+    let t76 = fma(-t68, t70, t69);
+    let t77 = dq1 * t19;
+    let t78 = fma(t61, t68, t62) - t77;
+    let t79 = dq1 * t67;
+    let t80 = fma(-t61, t67, t63);
+    let t81 = p.m3 * t79;
+    let t82 = p.m3 * t80;
+    let t83 = p.m3 * fma(t68, t80, fma(t19, t79, t67 * t78));
+    let t84 = -t28;
+    let t85 = dq4 + t61;
+    let t86 = fma(dq4, t84, t62);
+    let t87 = fma(dq4, t25, t63);
+    let t88 = t25 * t85;
+    let t89 = t88 - t87;
+    let t90 = dq1 * t84;
+    let t91 = fma(-t84, t85, t86);
+    let t92 = fma(p.i4zz * t24, t27, p.i4xx * t23 * t26);
+    let t93 = p.m4 * t25;
+    let t94 = p.m4 * t19;
+    let t95 = p.m4 * t28;
+    let t96 = t25 * t25;
+    let t97 = t28 * t28;
+    let t98 = p.m4 * (t73 + t96 + t97);
+    let t99 = -t19 * t93;
+    let t100 = fma(-t28, t93, t92);
+    let t101 = t28 * t85;
+    let t102 = t86 - t77 + t101;
+    let t103 = dq1 * t25;
+    let t104 = t87 - t88;
+    let t105 = p.m4 * t103;
+    let t106 = p.m4 * t104;
+    let t107 = p.m4 * fma(t28, t104, fma(t19, t103, t25 * t102));
+    let t108 = t27 * t33;
+    let t109 = fma(-t25, t27, t24 * t28);
+    let t110 = -t24 * t33;
+    let t111 = dq5 * t24;
+    let t112 = fma(dq5, t27, dq1);
+    let t113 = fma(dq5, t108, t86);
+    let t114 = dq5 * t109;
+    let t115 = fma(dq5, t110, t87);
+    let t116 = t27 * t85;
+    let t117 = fma(-t27, t111, t24 * t112);
+    let t118 = -t24 * t85;
+    let t119 = fma(t27, t114, fma(-t109, t112, t85 * t110));
+    let t120 = fma(-t27, t113, fma(t24, t115, fma(-t110, t111, t108 * t112)));
+    let t121 = fma(-t24, t114, fma(-t85, t108, t109 * t111));
+    let t122 = fma(p.i5zz * t24, t24, fma(p.i5yy * t30, t30, p.i5xx * t29 * t29));
+    let t123 = fma(p.i5yy * t30, t32, p.i5xx * t29 * t31);
+    let t124 = fma(p.i5zz * t24, t27, fma(p.i5yy * t30, t35, p.i5xx * t29 * t34));
+    let t125 = fma(p.i5yy * t32, t32, p.i5xx * t31 * t31);
+    let t126 = fma(p.i5yy * t32, t35, p.i5xx * t31 * t34);
+    let t127 = fma(p.i5zz * t27, t27, fma(p.i5yy * t35, t35, p.i5xx * t34 * t34));
+    let t128 = p.m5 * t25;
+    let t129 = p.m5 * t33;
+    let t130 = p.m5 * t28;
+    let t131 = t33 * t33;
+    let t132 = p.m5 * (t96 + t97 + t131);
+    let t133 = fma(-t25, t128, t122) + t132;
+    let t134 = fma(-t33, t128, t123);
+    let t135 = fma(-t28, t128, t124);
+    let t136 = fma(-t33, t129, t125 + t132);
+    let t137 = fma(-t28, t129, t126);
+    let t138 = fma(-t28, t130, t127 + t132);
+    let t139 = fma(-t33, t112, t101 + t113);
+    let t140 = fma(-t28, t111, fma(t25, t112, t114));
+    let t141 = fma(t33, t111, t115 - t88);
+    let t142 = t111 * t126;
+    let t143 = p.m5 * t139;
+    let t144 = p.m5 * t140;
+    let t145 = p.m5 * t141;
+    let t146 = p.m5 * fma(t28, t141, fma(t33, t140, t25 * t139));
+    let t147 = fma(-t32, t43, t33 * t35);
+    let t148 = fma(-t35, t38, t30 * t43);
+    let t149 = fma(-t30, t33, t32 * t38);
+    let t150 = fma(dq6, t30, t111);
+    let t151 = fma(dq6, t32, t85);
+    let t152 = fma(dq6, t35, t112);
+    let t153 = fma(dq6, t147, t113);
+    let t154 = fma(dq6, t148, t114);
+    let t155 = fma(dq6, t149, t115);
+    let t156 = fma(-t32, t152, t35 * t151);
+    let t157 = fma(-t35, t150, t30 * t152);
+    let t158 = fma(-t30, t151, t32 * t150);
+    let t159 = fma(-t32, t155, fma(t35, t154, fma(-t148, t152, t149 * t151)));
+    let t160 = fma(-t35, t153, fma(t30, t155, fma(-t149, t150, t147 * t152)));
+    let t161 = fma(-t30, t154, fma(t32, t153, fma(-t147, t151, t148 * t150)));
+    let t162 = fma(p.i6zz * t37, t37, fma(p.i6yy * t30, t30, p.i6xx * t36 * t36));
+    let t163 = fma(p.i6zz * t37, t40, fma(p.i6yy * t30, t32, p.i6xx * t36 * t39));
+    let t164 = fma(p.i6zz * t37, t42, fma(p.i6yy * t30, t35, p.i6xx * t36 * t41));
+    let t165 = fma(p.i6zz * t40, t40, fma(p.i6yy * t32, t32, p.i6xx * t39 * t39));
+    let t166 = fma(p.i6zz * t40, t42, fma(p.i6yy * t32, t35, p.i6xx * t39 * t41));
+    let t167 = fma(p.i6zz * t42, t42, fma(p.i6yy * t35, t35, p.i6xx * t41 * t41));
+    let t168 = p.m6 * t38;
+    let t169 = p.m6 * t33;
+    let t170 = p.m6 * t43;
+    let t171 = p.m6 * fma(t43, t43, fma(t38, t38, t131));
+    let t172 = fma(-t38, t168, t162) + t171;
+    let t173 = fma(-t33, t168, t163);
+    let t174 = fma(-t43, t168, t164);
+    let t175 = fma(-t33, t169, t165 + t171);
+    let t176 = fma(-t43, t169, t166);
+    let t177 = fma(-t43, t170, t167 + t171);
+    let t178 = fma(-t33, t152, fma(t43, t151, t153));
+    let t179 = fma(-t43, t150, fma(t38, t152, t154));
+    let t180 = fma(-t38, t151, fma(t33, t150, t155));
+    let t181 = t151 * t164;
+    let t182 = t152 * t163;
+    let t183 = t150 * t166;
+    let t184 = p.m6 * t178;
+    let t185 = p.m6 * t179;
+    let t186 = p.m6 * t180;
+    let t187 = p.m6 * fma(t43, t180, fma(t33, t179, t38 * t178));
+    let t0_f = fma(-t152, t165, fma(t151, t166, fma(-t150, t164, t152 * t162)));
+    let t188 = fma(-t38, t185, fma(-t33, t184, t0_f));
+    let t1_f = fma(-t152, t166, fma(t151, t167, fma(-t151, t162, t150 * t163)));
+    let t189 = fma(-t38, t186, fma(-t43, t184, t1_f));
+    let t190 = fma(-2.0 * t33, t185, fma(2.0, t187, fma(-2.0, t183, 2.0 * t182)));
+    let t2_f = fma(-t150, t167, fma(t152, t164, fma(-t151, t163, t150 * t165)));
+    let t191 = fma(-t33, t186, fma(-t43, t185, t2_f));
+    let t192 = fma(-2.0 * t43, t186, fma(2.0, t187, fma(-2.0, t181, 2.0 * t183)));
+    let t3_f = fma(t155, t169, fma(t152, t174, fma(t151, t173, t150 * t172)));
+    let t193 = fma(-t154, t170, t3_f);
+    let t4_f = fma(t153, t170, fma(t152, t176, fma(t151, t175, t150 * t173)));
+    let t194 = fma(-t155, t168, t4_f);
+    let t5_f = fma(t154, t168, fma(t152, t177, fma(t151, t176, t150 * t174)));
+    let t195 = fma(-t153, t169, t5_f);
+    let t196 = fma(t151, t170, fma(-t152, t169, p.m6 * t153));
+    let t197 = fma(t152, t168, fma(-t150, t170, p.m6 * t154));
+    let t198 = fma(t150, t169, fma(-t151, t168, p.m6 * t155));
+    let t6_f = fma(t149, t169, fma(t35, t174, fma(t32, t173, t30 * t172)));
+    let t199 = fma(-t148, t170, t6_f);
+    let t7_f = fma(t147, t170, fma(t35, t176, fma(t32, t175, t30 * t173)));
+    let t200 = fma(-t149, t168, t7_f);
+    let t8_f = fma(t148, t168, fma(t35, t177, fma(t32, t176, t30 * t174)));
+    let t201 = fma(-t147, t169, t8_f);
+    let t202 = fma(t32, t170, fma(-t35, t169, p.m6 * t147));
+    let t203 = fma(t35, t168, fma(-t30, t170, p.m6 * t148));
+    let t204 = fma(t30, t169, fma(-t32, t168, p.m6 * t149));
+    let t205 = t30 * fma(-2.0 * t38, t184, fma(2.0, t187, fma(-2.0, t182, 2.0 * t181)));
+    let t206 = t32 * t188;
+    let t207 = t35 * t189;
+    let t208 = t30 * t188;
+    let t209 = t32 * t190;
+    let t210 = t35 * t191;
+    let t211 = t30 * t189;
+    let t212 = t32 * t191;
+    let t213 = t35 * t192;
+    let t214 = t149 * t185;
+    let t215 = t148 * t186;
+    let t216 = t147 * t186;
+    let t217 = t149 * t184;
+    let t218 = t148 * t184;
+    let t219 = t147 * t185;
+    let t220 = t35 * t185;
+    let t221 = t32 * t186;
+    let t222 = t30 * t186;
+    let t223 = t35 * t184;
+    let t224 = t32 * t184;
+    let t225 = t30 * t185;
+    let t226 = t32 * t195;
+    let t227 = t35 * t194;
+    let t228 = t35 * t193;
+    let t229 = t30 * t195;
+    let t230 = t30 * t194;
+    let t231 = t32 * t193;
+    let t232 = t148 * t198;
+    let t233 = t149 * t197;
+    let t234 = t149 * t196;
+    let t235 = t147 * t198;
+    let t236 = t147 * t197;
+    let t237 = t148 * t196;
+    let t238 = t32 * t198;
+    let t239 = t35 * t197;
+    let t240 = t35 * t196;
+    let t241 = t30 * t198;
+    let t242 = t30 * t197;
+    let t243 = t32 * t196;
+    let t9_f = fma(t159, t170, fma(t158, t176, fma(t157, t175, t156 * t173)));
+    let t10_f = fma(0.5, t209, fma(0.5, t208, fma(-t161, t168, t9_f)));
+    let t11_f = fma(-0.5, t217, fma(0.5, t216, fma(0.5, t210, t10_f)));
+    let t12_f = fma(0.5, t234, fma(-0.5, t229, fma(0.5, t228, t11_f)));
+    let t244 = fma(-0.5, t235, t12_f);
+    let t13_f = fma(t160, t168, fma(t158, t177, fma(t157, t176, t156 * t174)));
+    let t14_f = fma(0.5, t212, fma(0.5, t211, fma(-t159, t169, t13_f)));
+    let t15_f = fma(-0.5, t219, fma(0.5, t218, fma(0.5, t213, t14_f)));
+    let t16_f = fma(0.5, t236, fma(-0.5, t231, fma(0.5, t230, t15_f)));
+    let t245 = fma(-0.5, t237, t16_f);
+    let t17_f = fma(-0.5, t220, fma(t157, t170, fma(-t158, t169, p.m6 * t159)));
+    let t246 = fma(-0.5, t239, fma(0.5, t238, fma(0.5, t221, t17_f)));
+    let t18_f = fma(-0.5, t224, fma(t156, t169, fma(-t157, t168, p.m6 * t161)));
+    let t247 = fma(-0.5, t243, fma(0.5, t242, fma(0.5, t225, t18_f)));
+    let t19_f = fma(0.5, t216, fma(0.5, t210, fma(0.5, t209, 0.5 * t208)));
+    let t20_f = fma(0.5, t229, fma(-0.5, t228, fma(-0.5, t217, t19_f)));
+    let t248 = fma(0.5, t235, fma(-0.5, t234, t20_f));
+    let t21_f = fma(0.5, t218, fma(0.5, t213, fma(0.5, t212, 0.5 * t211)));
+    let t22_f = fma(0.5, t231, fma(-0.5, t230, fma(-0.5, t219, t21_f)));
+    let t249 = fma(0.5, t237, fma(-0.5, t236, t22_f));
+    let t250 = fma(0.5, t239, fma(-0.5, t238, fma(-0.5, t220, 0.5 * t221)));
+    let t251 = fma(0.5, t243, fma(-0.5, t242, fma(-0.5, t224, 0.5 * t225)));
+    let t252 = p.m5 + p.m6;
+    let t253 = t128 + t168;
+    let t254 = t129 + t169;
+    let t255 = t130 + t170;
+    let t256 = t134 + t173;
+    let t257 = t135 + t174;
+    let t258 = t136 + t175;
+    let t259 = t137 + t176;
+    let t260 = t138 + t177;
+    let t261 = t143 + t184;
+    let t262 = t144 + t185;
+    let t263 = t145 + t186;
+    let t23_f = fma(-t111, t127, fma(t112, t124, fma(-t85, t123, t111 * t125)));
+    let t264 = fma(-t33, t145, fma(-t28, t144, t23_f)) + t191;
+    let t265 = fma(-2.0 * t28, t145, fma(2.0, t146, fma(-2.0 * t85, t124, 2.0 * t142)))
+        + t192;
+    let t24_f = fma(t115, t129, fma(t112, t135, fma(t85, t134, t111 * t133)));
+    let t266 = fma(-t114, t130, t24_f) + t193;
+    let t267 = fma(t85, t130, fma(-t112, t129, p.m5 * t113)) + t196;
+    let t268 = fma(t112, t128, fma(-t111, t130, p.m5 * t114)) + t197;
+    let t269 = fma(t111, t129, fma(-t85, t128, p.m5 * t115)) + t198;
+    let t270 = fma(-t110, t253, fma(t108, t255, fma(t27, t259, t24 * t256)));
+    let t271 = fma(-t27, t254, t108 * t252);
+    let t272 = fma(t27, t253, fma(-t24, t255, t109 * t252));
+    let t273 = fma(t24, t254, t110 * t252);
+    let t25_f = fma(-t112, t125, fma(t85, t126, fma(-t111, t124, t112 * t122)));
+    let t274 = t24 * (fma(-t25, t144, fma(-t33, t143, t25_f)) + t188);
+    let t275 = t27 * t264;
+    let t26_f = fma(-t112, t126, fma(t85, t127, fma(-t85, t122, t111 * t123)));
+    let t276 = t24 * (fma(-t25, t145, fma(-t28, t143, t26_f)) + t189);
+    let t277 = t27 * t265;
+    let t278 = t108 * t263;
+    let t279 = t110 * t261;
+    let t280 = t109 * t261;
+    let t281 = t108 * t262;
+    let t282 = t27 * t262;
+    let t283 = t24 * t262;
+    let t284 = t27 * t266;
+    let t27_f = fma(t114, t128, fma(t112, t138, fma(t85, t137, t111 * t135)));
+    let t285 = t24 * (fma(-t113, t129, t27_f) + t195);
+    let t28_f = fma(t113, t130, fma(t112, t137, fma(t85, t136, t111 * t134)));
+    let t286 = t24 * (fma(-t115, t128, t28_f) + t194);
+    let t287 = t110 * t267;
+    let t288 = t108 * t269;
+    let t289 = t108 * t268;
+    let t290 = t109 * t267;
+    let t291 = t27 * t268;
+    let t292 = t24 * t268;
+    let t29_f = fma(t119, t255, fma(t118, t259, fma(t117, t258, t116 * t256)));
+    let t30_f = fma(0.5, t275, fma(0.5, t274, fma(-t121, t253, t29_f)));
+    let t31_f = fma(0.5, t284, fma(-0.5, t279, fma(0.5, t278, t30_f)));
+    let t293 = fma(-0.5, t288, fma(0.5, t287, fma(-0.5, t285, t31_f)));
+    let t32_f = fma(-0.5, t282, fma(t117, t255, fma(-t118, t254, t119 * t252)));
+    let t294 = fma(-0.5, t291, t32_f);
+    let t33_f = fma(0.5, t283, fma(t116, t254, fma(-t117, t253, t121 * t252)));
+    let t295 = fma(0.5, t292, t33_f);
+    let t34_f = fma(-0.5, t279, fma(0.5, t278, fma(0.5, t275, 0.5 * t274)));
+    let t35_f = fma(-0.5, t287, fma(0.5, t285, fma(-0.5, t284, t34_f)));
+    let t296 = fma(0.5, t288, t35_f);
+    let t297 = fma(-0.5, t282, 0.5 * t291);
+    let t298 = fma(-0.5, t292, 0.5 * t283);
+    let t299 = p.m4 + t252;
+    let t300 = t93 + t253;
+    let t301 = t94 + t254;
+    let t302 = t95 + t255;
+    let t303 = t99 + t256;
+    let t304 = t100 + t257;
+    let t305 = fma(-t19, t94, p.i4yy + t98) + t258;
+    let t306 = -t28 * t94 + t259;
+    let t307 = fma(p.m4, t102, t261);
+    let t308 = t105 + t262;
+    let t309 = t106 + t263;
+    let t310 = fma(-2.0 * t19, t105, 2.0 * t107)
+        + (fma(-2.0 * t33, t144, fma(2.0, t146, fma(-2.0, t142, 2.0 * t112 * t123)))
+            + t190);
+    let t311 = fma(-t19, t106, fma(-t28, t105, dq1 * t92)) + t264;
+    let t312 = fma(t87, t94, fma(dq1, t100, t85 * t99)) + t266;
+    let t313 = fma(t85, t95, fma(-dq1, t94, p.m4 * t86)) + t267;
+    let t314 = fma(dq1, t93, t268);
+    let t315 = fma(-t85, t93, p.m4 * t87) + t269;
+    let t316 = fma(-t25, t300, fma(t84, t302, t305));
+    let t317 = fma(t84, t299, t302);
+    let t318 = fma(t25, t299, -t300);
+    let t319 = t84 * t309;
+    let t320 = t25 * t307;
+    let t321 = t84 * t308;
+    let t322 = t25 * t313;
+    let t323 = t84 * t315;
+    let t324 = t84 * t314;
+    let t36_f = fma(-t91, t300, fma(t89, t302, fma(t46, t303, 0.5 * t310)));
+    let t37_f = fma(0.5, t322, fma(-0.5, t320, fma(0.5, t319, t36_f)));
+    let t325 = fma(-0.5, t323, t37_f);
+    let t38_f = fma(-0.5, t322, fma(-0.5, t320, fma(0.5, t319, 0.5 * t310)));
+    let t326 = fma(0.5, t323, t38_f);
+    let t327 = fma(-0.5, t315, 0.5 * t309);
+    let t328 = fma(-0.5, t307, 0.5 * t313);
+    let t329 = p.m3 + t299;
+    let t330 = t70 + t300;
+    let t331 = t71 + t301;
+    let t332 = t72 + t302;
+    let t333 = t75 + t303;
+    let t334 = t76 + t304;
+    let t335 = fma(-t19, t71, p.i3yy + t74) + t305;
+    let t336 = -t68 * t71 + t306;
+    let t337 = fma(p.m3, t78, t307);
+    let t338 = t82 + t309;
+    let t339 = fma(-2.0 * t19, t81, 2.0 * t83) + t310;
+    let t340 = fma(-t19, t82, fma(-t68, t81, dq1 * t69)) + t311;
+    let t341 = fma(t63, t71, fma(dq1, t76, t61 * t75)) + t312;
+    let t342 = fma(t61, t72, fma(-dq1, t71, p.m3 * t62)) + t313;
+    let t343 = fma(-t61, t70, p.m3 * t63) + t315;
+    let t344 = fma(-t18, t330, fma(t60, t332, t335));
+    let t345 = fma(t60, t329, t332);
+    let t346 = fma(t18, t329, -t330);
+    let t347 = t60 * t338;
+    let t348 = t18 * t337;
+    let t349 = t60 * (t81 + t308);
+    let t350 = t18 * t342;
+    let t351 = t60 * t343;
+    let t352 = t60 * fma(dq1, t70, t314);
+    let t39_f = fma(-0.5, t350, fma(-0.5, t348, fma(0.5, t347, 0.5 * t339)));
+    let t353 = fma(0.5, t351, t39_f);
+    let t354 = fma(-p.o2y, t58, fma(-t48, t57, dq1 * t49)) + t340;
+    let t355 = fma(dq1, t54, dq2 * t53) + t341;
+    let t356 = p.i1zz
+        + (fma(-t48, p.m2 * t48, fma(p.i2zz * t11, t11, p.i2xx * t13 * t13) + t52)
+            + (fma(-t68, t72, fma(p.i3zz * t21, t21, p.i3xx * t20 * t20) + t74)
+                + (fma(-t28, t95, fma(p.i4zz * t27, t27, p.i4xx * t26 * t26) + t98)
+                    + t260)));
+    let t357 = t46 * fma(t18, t331, t333);
+    let t358 = t46 * fma(t25, t301, t303);
+    let t359 = t46
+        * fma(-t109, t255, fma(t110, t254, fma(t27, t257, t24 * (t133 + t172))));
+    let t360 = t46 * t199;
+    let t361 = p.g * t2 * (fma(p.o4z, -p.m4 - p.m5 - p.m6, -t44) + t45);
+    let t362 = t1
         * fma(
-            -2.0 * t1,
-            t104,
-            fma(
-                t0,
-                t99,
-                2.0 * t3
-                    * fma(t0, t95, fma(-t1, t88, t5 * fma(-t1, t67, 2.0 * t0 * t77))),
-            ),
-        );
-    let t174 = p.o3z * p.o6z * p.m6 * t3 * t5;
-    let t175 = t1
-        * fma(
-            2.0 * p.o3z * p.o6z * p.m6 * t0 * t3,
+            p.g * p.o6z * p.m6 * t2,
             t4,
-            fma(
-                t1,
-                fma(-2.0 * p.o3z * t3, t84, -2.0 * t174),
-                fma(
-                    2.0 * t3,
-                    fma(
-                        t1,
-                        fma(-2.0, t87, t2 * t92),
-                        fma(
-                            t0,
-                            fma(-t3, t82, 2.0 * t93),
-                            t5
-                                * fma(
-                                    2.0 * t1,
-                                    fma(t2, t75, -t66),
-                                    t0 * fma(-2.0 * t3, t61, 2.0 * t76),
-                                ),
-                        ),
-                    ),
-                    2.0 * t2 * t96,
-                ),
-            ),
+            p.g * t3 * (fma(p.o4z, p.m4 + p.m5 + p.m6, t44) - t45),
         );
-    let t176 = t2 * t111;
-    let t177 = t3 * fma(-2.0 * t3, t110, t2 * t106);
-    let t178 = p.o3z * t3 * t118;
-    let t179 = fma(-2.0, t108, t62);
-    let t180 = fma(2.0, t74, -t57);
-    let t181 = fma(-2.0, t64, t107);
-    let t182 = p.o3z * p.o6z * p.m6 * t5;
-    let t183 = t5 * t179;
-    let t184 = t1
-        * fma(
-            2.0 * t0,
-            fma(
-                t6 * t8 * t9,
-                fma(-4.0 * p.i6xx * t4, t5, 4.0 * p.i6zz * t4 * t5),
-                fma(-t5, t101, t4 * t4 * t72),
-            ),
-            fma(
-                t1,
-                fma(2.0, t183, 2.0 * t4 * t97),
-                2.0 * t3
-                    * fma(
-                        t1,
-                        -2.0 * p.o4z * p.o6z * p.m6 * t2 * t5 - t182,
-                        fma(
-                            -2.0 * p.o4z * p.o6z * p.m6 * t0 * t3,
-                            t5,
-                            fma(
-                                t5,
-                                fma(
-                                    2.0 * t1,
-                                    fma(t2, t180, t3 * t181),
-                                    t0 * fma(2.0 * t3, t180, 2.0 * t2 * t179),
-                                ),
-                                t4 * t78,
-                            ),
-                        ),
-                    ),
-            ),
-        );
-    let t185 = t3
-        * fma(
-            2.0 * t2,
-            fma(t5, fma(2.0, t59, -t73), fma(t4, t109, p.o4z * p.o6z * p.m6 * t5)),
-            fma(t3, fma(2.0 * t4, t61, 2.0 * t183), 2.0 * t182),
-        );
-    let t186 = t4 * t112;
-    let t187 = t5 * t181;
-    let t188 = fma(-2.0 * t4 * t7 * t8 * t9, t58, 2.0 * t5 * t6 * t7 * t50);
-    let t189 = fma(-2.0 * t5 * t7 * t8 * t9, t63, 2.0 * t4 * t6 * t7 * t50);
-    let t190 = fma(-2.0 * t4 * t7 * t8 * t9, t63, 2.0 * t5 * t6 * t7 * t68);
-    let t191 = fma(2.0 * t5, t188, 2.0 * t6 * t7 * t68);
-    let t192 = t1
-        * fma(
-            2.0 * t0,
-            fma(-t7 * t8 * t9, t103, 2.0 * t4 * t5 * t6 * t7 * t68),
-            fma(
-                t1,
-                t191,
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(-2.0 * t2 * t7 * t8 * t9, t58, 2.0 * t3 * t6 * t7 * t50),
-                        fma(
-                            t0,
-                            fma(-2.0 * t3 * t7 * t8 * t9, t58, 2.0 * t2 * t6 * t7 * t68),
-                            t5
-                                * fma(
-                                    2.0 * t1,
-                                    fma(t2, t189, t3 * t190),
-                                    t0 * fma(2.0 * t3, t189, 2.0 * t2 * t188),
-                                ),
-                        ),
-                    ),
-            ),
-        );
-    let t193 = t3
-        * fma(
-            2.0 * t2,
-            fma(
-                -t7 * t8 * t9,
-                t63,
-                t5 * fma(-2.0 * t5 * t7 * t8 * t9, t58, 2.0 * t4 * t6 * t7 * t68),
-            ),
-            t3 * t191,
-        );
-    let t194 = t5 * t190;
-    let t195 = p.i6xx * t8 * t9;
-    let t196 = p.i6zz * t8 * t9;
-    let t197 = fma(-2.0, t195, 2.0 * t196);
-    let t198 = fma(t7 * t7, t197, fma(-4.0, t196, 4.0 * t195));
-    let t199 = fma(
-        2.0 * t4 * t6 * t8 * t8,
-        t58,
-        fma(-2.0 * t4 * t6 * t9 * t9, t58, t5 * t198),
+    let t363 = 1.0 / t356;
+    let t364 = (-t48 * t51 + t336) * t363;
+    let t365 = fma(-t60, t331, t336) * t363;
+    let t366 = fma(-t84, t301, t306) * t363;
+    let t367 = fma(-t108, t254, fma(t109, t253, fma(t27, t260, t24 * t257))) * t363;
+    let t368 = t201 * t363;
+    let t369 = fma(-t356 * t364, t364, fma(-p.o2y, t51, p.i2yy + t52) + t335);
+    let t370 = 1.0 / t369;
+    let t371 = t370 * fma(-t356 * t364, t365, t344);
+    let t372 = t370 * fma(-t356 * t364, t366, t316);
+    let t373 = t370 * fma(-t356 * t364, t367, t270);
+    let t374 = t370 * fma(-t356 * t364, t368, t200);
+    let t40_f = fma(-t356 * t365, t365, fma(t18, t346, fma(t60, t345, t344)));
+    let t375 = fma(-t369 * t371, t371, t40_f);
+    let t376 = 1.0 / t375;
+    let t41_f = fma(-t356 * t365, t366, fma(t18, t318, fma(t60, t317, t316)));
+    let t377 = t376 * fma(-t369 * t371, t372, t41_f);
+    let t42_f = fma(-t356 * t365, t367, fma(t18, t273, fma(t60, t271, t270)));
+    let t378 = t376 * fma(-t369 * t371, t373, t42_f);
+    let t379 = t376 * fma(-t369 * t371, t374, fma(-t356 * t365, t368, t10));
+    let t43_f = fma(-t356 * t366, t366, fma(t25, t318, fma(t84, t317, t316)));
+    let t380 = fma(-t375 * t377, t377, fma(-t369 * t372, t372, t43_f));
+    let t381 = 1.0 / t380;
+    let t44_f = fma(-t356 * t366, t367, fma(t25, t273, fma(t84, t271, t270)));
+    let t382 = t381 * fma(-t375 * t377, t378, fma(-t369 * t372, t373, t44_f));
+    let t383 = t381
+        * fma(-t375 * t377, t379, fma(-t369 * t372, t374, fma(-t356 * t366, t368, t10)));
+    let t45_f = fma(
+        -t356 * t367,
+        t367,
+        fma(p.i6zz, fma(-t9, t9, 1.0), fma(p.i6xx * t9, t9, p.i5zz)),
     );
-    let t200 = fma(
-        2.0 * t5 * t6 * t8 * t8,
-        t63,
-        fma(-2.0 * t5 * t6 * t9 * t9, t63, t4 * t198),
+    let t384 = fma(
+        -t380 * t382,
+        t382,
+        fma(-t375 * t378, t378, fma(-t369 * t373, t373, t45_f)),
     );
-    let t201 = fma(-2.0, t196, 2.0 * t195);
-    let t202 = t7 * t7 * t201;
-    let t203 = fma(-4.0, t195, 4.0 * t196) + t202;
-    let t204 = fma(
-        2.0 * t4 * t6 * t8 * t8,
-        t63,
-        fma(-2.0 * t4 * t6 * t9 * t9, t63, t5 * t203),
-    );
-    let t205 = fma(-t6 * t9 * t9, t58, t6 * t8 * t8 * t58);
-    let t206 = fma(2.0 * t5, t199, fma(-4.0, t195, 4.0 * t196) + t202);
-    let t207 = t1
+    let t385 = 1.0 / t384;
+    let t386 = t385
         * fma(
-            2.0 * t0,
-            fma(t6 * t8 * t8, t103, fma(-t6 * t9 * t9, t103, t4 * t5 * t203)),
-            fma(
-                t1,
-                t206,
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(2.0 * t2, t205, t3 * t198),
-                        fma(
-                            t0,
-                            fma(2.0 * t3, t205, t2 * t203),
-                            t5
-                                * fma(
-                                    2.0 * t1,
-                                    fma(t2, t200, t3 * t204),
-                                    t0 * fma(2.0 * t3, t200, 2.0 * t2 * t199),
-                                ),
-                        ),
-                    ),
-            ),
+            -t380 * t382,
+            t383,
+            fma(-t375 * t378, t379, fma(-t369 * t373, t374, -t356 * t367 * t368)),
         );
-    let t208 = t3
-        * fma(
-            2.0 * t2,
-            fma(
-                t5,
-                fma(
-                    2.0 * t5 * t6 * t8 * t8,
-                    t58,
-                    fma(-2.0 * t5 * t6 * t9 * t9, t58, t4 * t203),
-                ),
-                fma(-t6 * t9 * t9, t63, t6 * t8 * t8 * t63),
-            ),
-            t3 * t206,
-        );
-    let t209 = t5 * t204;
-    let t210 = t1 * t137;
-    let t211 = t1 * fma(t2, t130, -t133);
-    let t212 = t0 * fma(-t3, t136, t126);
-    let t213 = fma(t7, t127 - t134, t129);
-    let t214 = t1 * fma(t3, fma(t7, fma(t4 * t6, t68, -t121), -t124), t2 * t213);
-    let t215 = t0
-        * fma(
-            t2,
-            fma(-p.o6z * p.m6 * t5, t22, t7 * fma(-t5 * t8 * t9, t63, t120)),
-            t3 * t213,
-        );
-    let t216 = fma(-t4 * t7 * t7, t50, t6 * t122);
-    let t217 = t1 * fma(t3, fma(-t5 * t7 * t7, t68, t6 * t128), t2 * t216);
-    let t218 = t0 * fma(t2, fma(-t5 * t7 * t7, t50, t6 * t135), t3 * t216);
-    let t219 = fma(t5 * t8 * t8, t58, fma(-t5 * t9 * t9, t58, t4 * t6 * t197));
-    let t220 = t1
-        * fma(
-            t3 * t7,
-            fma(t4 * t8 * t8, t58, fma(-t4 * t9 * t9, t58, t5 * t6 * t201)),
-            t2 * t7 * t219,
-        );
-    let t221 = t0
-        * fma(
-            t2 * t7,
-            fma(t4 * t8 * t8, t63, fma(-t4 * t9 * t9, t63, t5 * t6 * t197)),
-            t3 * t7 * t219,
-        );
-    let t222 = t0 * t139;
-    let t223 = t0 * t146;
-    let t224 = t223 - t21;
-    let t225 = p.i6zz * t224;
-    let t226 = t7
-        * fma(t8 * t9, fma(p.i6xx, t20 - t19, t225), t6 * fma(-t1, t142, t0 * t144));
-    let t227 = p.o6z * p.m6 * fma(-t1, t152, t0 * t155);
-    let t228 = t0 * fma(-t3 * t5, t50, t143);
-    let t229 = t19 + t223;
-    let t230 = p.i6zz * t229;
-    let t231 = t8 * t9 * fma(p.i6xx, t166, t230);
-    let t232 = t7 * fma(t6, fma(t1, fma(t2 * t5, t68, -t141), t228), t231);
-    let t233 = t1 * fma(t2 * t4, t123, -t151);
-    let t234 = p.o6z * p.m6 * fma(t0, fma(-t3 * t4, t22, t153), t233);
-    let t235 = t6 * t150;
-    let t236 = t7 * t7 * t145;
-    let t237 = t7
-        * fma(
-            t8 * t8,
-            t149,
-            fma(
-                -t9 * t9,
-                t149,
-                t6
-                    * fma(
-                        t1,
-                        fma(t3 * t5, t201, t2 * t4 * t197),
-                        t0 * fma(t3 * t4, t197, t2 * t5 * t197),
-                    ),
-            ),
-        );
-    let t238 = t1 * t37;
-    let t239 = t0 * t158;
-    let t240 = t1 * t162;
-    let t241 = t0 * t164;
-    let t242 = t9 * fma(p.i6zz, t241 - t240, p.i6xx * (t239 - t238));
-    let t243 = p.i5zz * t224;
-    let t244 = t9
-        * fma(
-            p.i6zz,
-            fma(t1, t35 - t161, t0 * (t163 - t157)),
-            p.i6xx * fma(t1, t159 - t36, t0 * (t39 - t38)),
-        );
-    let t245 = p.i5zz * t229;
-    let t246 = t9 * fma(p.i6zz, t238 + t241, p.i6xx * (t239 + t240));
-    let t247 = t2 * t5 * t7 * t8;
-    let t248 = t3 * t4 * t7 * t8;
-    let t249 = t2 * t4 * t7 * t8;
-    let t250 = t3 * t5 * t7 * t8;
-    let t251 = t8 * t165;
-    let t252 = t26 - t27;
-    let t253 = t32 + t33;
-    let t254 = t9
-        * fma(
-            p.i6zz,
-            fma(t1, fma(t3, t252, t2 * t34), t0 * fma(t3, t34, t2 * t28)),
-            p.i6xx * fma(t1, fma(t2, t253, t3 * t28), t0 * fma(t3, t253, t2 * t252)),
-        );
-    let t255 = p.i6yy * t7 * (t18 - t17);
-    let t256 = p.i6yy * t7 * t147;
-    let t257 = p.i6yy * t6 * t166;
-    let t258 = p.o6z * p.m6 * t2 * t4;
-    let t259 = fma(-2.0, t258, -2.0 * t3 * t168);
-    let t260 = p.o3z * fma(-2.0, t258, 2.0 * p.o6z * p.m6 * t3 * t5);
-    let t261 = t7 * t9 * t9 * t58;
-    let t262 = t7 * t8 * t8 * t58;
-    let t263 = p.i6yy * t7;
-    let t264 = fma(0.5, t173, 0.5 * t172);
-    let t265 = fma(0.5, t177, fma(0.5, t176, fma(0.5, t175, t174))) - t178;
-    let t266 = fma(0.5, t187, fma(0.5, t186, fma(0.5, t185, 0.5 * t184)));
-    let t267 = fma(0.5, t194, fma(0.5, t193, 0.5 * t192));
-    let t268 = fma(0.5, t209, fma(0.5, t208, fma(0.5, t207, t195 - t196)));
-    let t269 = fma(0.5, t222, fma(0.5, t212, fma(-0.5, t210, 0.5 * t211)));
-    let t270 = fma(0.5, t227, fma(0.5, t226, fma(0.5, t215, 0.5 * t214)));
-    let t0_f = fma(0.5, t242, fma(0.5, t225, fma(0.5, t218, 0.5 * t217)));
-    let t271 = fma(0.5, t243, t0_f);
-    let t272 = fma(0.5, t255, fma(0.5, t221, 0.5 * t220));
-    let t273 = fma(0.5, t234, fma(0.5, t232, fma(0.5, t215, 0.5 * t214)));
-    let t1_f = fma(0.5, t244, fma(0.5, t230, fma(0.5, t218, 0.5 * t217)));
-    let t274 = fma(0.5, t245, t1_f);
-    let t275 = fma(0.5, t256, fma(0.5, t221, 0.5 * t220));
-    let t2_f = fma(0.5, t245, fma(-0.5, t236, fma(0.5, t235, 0.5 * t230)));
-    let t276 = fma(0.5, t246, t2_f);
-    let t277 = fma(0.5, t256, 0.5 * t237);
-    let t278 = fma(0.5, t257, fma(0.5, t254, 0.5 * t251));
-    let t279 = fma(-0.5, t222, fma(0.5, t212, fma(0.5, t211, 0.5 * t210)));
-    let t280 = fma(-0.5, t227, fma(-0.5, t226, fma(0.5, t215, 0.5 * t214)));
-    let t3_f = fma(-0.5, t242, fma(-0.5, t225, fma(0.5, t218, 0.5 * t217)));
-    let t281 = fma(-0.5, t243, t3_f);
-    let t282 = fma(-0.5, t255, fma(0.5, t221, 0.5 * t220));
-    let t283 = fma(0.5, t260, -t85);
-    let t284 = dq5 * t6 * t7 * t50;
-    let t285 = dq6 * t7 * t7 * t197;
-    let t286 = dq2 * p.o3z * t259;
-    let t287 = fma(p.o3z * p.o6z * p.m6, t16, -t85);
-    let t288 = dq2 * t6 * t7 * t50;
-    let t289 = dq3 * t6 * t7 * t50;
-    let t290 = dq4 * t6 * t7 * t50;
-    let t291 = dq5 * t6 * t8 * t9 * t58;
-    let t292 = fma(-0.5, t263, fma(-0.5, t261, 0.5 * t262));
-    let t293 = dq6 * t292;
-    let t294 = dq2 * t7 * t7 * t197;
-    let t295 = dq3 * t7 * t7 * t197;
-    let t296 = dq4 * t7 * t7 * t197;
-    let t297 = dq5 * t292;
-    let t298 = fma(-0.5, t212, fma(-0.5, t211, fma(-0.5, t210, 0.5 * t222)));
-    let t299 = fma(-0.5, t234, fma(-0.5, t232, fma(0.5, t215, 0.5 * t214)));
-    let t4_f = fma(-0.5, t244, fma(-0.5, t230, fma(0.5, t218, 0.5 * t217)));
-    let t300 = fma(-0.5, t245, t4_f);
-    let t301 = fma(-0.5, t256, fma(0.5, t221, 0.5 * t220));
-    let t302 = dq4 * p.o4z * p.o6z * p.m6 * t4;
-    let t303 = dq2 * p.o4z * p.o6z * p.m6 * t4;
-    let t304 = dq3 * p.o4z * p.o6z * p.m6 * t4;
-    let t305 = fma(0.5, t227, fma(-0.5, t215, fma(-0.5, t214, 0.5 * t226)));
-    let t306 = fma(0.5, t234, fma(-0.5, t215, fma(-0.5, t214, 0.5 * t232)));
-    let t5_f = fma(-0.5, t245, fma(-0.5, t236, fma(-0.5, t230, 0.5 * t235)));
-    let t307 = fma(-0.5, t246, t5_f);
-    let t308 = fma(-0.5, t256, 0.5 * t237);
-    let t6_f = fma(0.5, t242, fma(-0.5, t218, fma(-0.5, t217, 0.5 * t225)));
-    let t309 = fma(0.5, t243, t6_f);
-    let t7_f = fma(0.5, t244, fma(-0.5, t218, fma(-0.5, t217, 0.5 * t230)));
-    let t310 = fma(0.5, t245, t7_f);
-    let t8_f = fma(0.5, t245, fma(0.5, t236, fma(-0.5, t235, 0.5 * t230)));
-    let t311 = fma(0.5, t246, t8_f);
-    let t312 = fma(-0.5, t257, fma(0.5, t254, 0.5 * t251));
-    let t313 = fma(0.5, t263, fma(-0.5, t261, 0.5 * t262));
-    let t314 = dq6 * t313;
-    let t315 = t195 - t196;
-    let t316 = fma(-0.5, t221, fma(-0.5, t220, 0.5 * t255));
-    let t317 = fma(-0.5, t221, fma(-0.5, t220, 0.5 * t256));
-    let t318 = fma(-0.5, t237, 0.5 * t256);
-    let t319 = fma(-0.5, t254, fma(-0.5, t251, 0.5 * t257));
-    let t320 = fma(-0.5, t263, fma(-0.5, t262, 0.5 * t261));
-    let t321 = dq5 * t320;
-    let t322 = p.g * t2 * (t80 - t83 + t167);
-    let t323 = t1 * fma(p.g * p.o6z * p.m6 * t2, t4, p.g * t3 * t168);
-    let t9_f = fma(
-        t5,
-        t112,
-        fma(
-            t3,
-            t111,
-            fma(
-                t1,
-                t105,
-                p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t40 + t42 + t45 + t91,
-            ),
-        ),
-    );
-    let t10_f = fma(
-        p.o3y,
-        fma(2.0, t116, t114),
-        fma(
-            p.o3z,
-            fma(2.0 * t2, t118, t117),
-            fma(
-                p.o2y,
-                fma(
-                    2.0,
-                    t116,
-                    fma(2.0, t114, p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6)),
-                ),
-                t9_f,
-            ),
-        ),
-    );
-    let t324 = fma(p.o5y * p.o5y, t115, t10_f) + t119;
-    let t325 = 1.0 / t324;
-    let t326 = fma(t1, t132, t138) * t325;
-    let t327 = fma(t1, t139, t138) * t325;
-    let t328 = fma(p.o6z * p.m6, fma(t1, t155, t0 * t152), t7 * t150) * t325;
-    let t329 = fma(p.i5zz, t147, fma(t9, t165, t148)) * t325;
-    let t330 = p.i6yy * t7 * t166 * t325;
-    let t331 = fma(
-        -t324 * t326,
-        t326,
-        fma(
-            p.o3z,
-            fma(-2.0, t169, fma(2.0 * t2, t168, t117)),
-            p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t40 + t42 + t46 + t51,
-        ) + t170,
-    );
-    let t332 = 1.0 / t331;
-    let t333 = t332
-        * fma(
-            -t324 * t326,
-            t327,
-            fma(
-                p.o3z,
-                fma(p.m3 * p.c3z, t2, p.o6z * p.m6 * t12),
-                fma(
-                    p.o4z,
-                    fma(p.o3z * t2, t89, fma(-2.0, t167, t90)),
-                    p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51,
-                ),
-            ),
-        );
-    let t334 = t332
-        * fma(
-            -t324 * t326,
-            t328,
-            fma(
-                p.o6z * p.m6,
-                fma(p.o3z, t12, p.o6z - t43),
-                p.i4yy + p.i5yy + p.i6yy + t51,
-            ),
-        );
-    let t335 = t332 * fma(-t324 * t326, t329, t171);
-    let t336 = t332 * fma(-t324 * t326, t330, t44);
-    let t337 = fma(
-        -t331 * t333,
-        t333,
-        fma(
-            -t324 * t327,
-            t327,
-            p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51 + t170,
-        ),
-    );
-    let t338 = 1.0 / t337;
-    let t339 = t338
-        * fma(
-            -t331 * t333,
-            t334,
-            fma(
-                -t324 * t327,
-                t328,
-                fma(p.o6z * p.m6, p.o6z - t43, p.i4yy + p.i5yy + p.i6yy + t51),
-            ),
-        );
-    let t340 = t338 * fma(-t331 * t333, t335, fma(-t324 * t327, t329, t171));
-    let t341 = t338 * fma(-t331 * t333, t336, fma(-t324 * t327, t330, t44));
-    let t342 = fma(
-        -t337 * t339,
-        t339,
-        fma(
-            -t331 * t334,
-            t334,
-            fma(-t324 * t328, t328, p.i4yy + p.i5yy + p.i6yy + t46 + t51),
-        ),
-    );
-    let t343 = 1.0 / t342;
-    let t344 = t343
-        * fma(
-            -t337 * t339,
-            t340,
-            fma(-t331 * t334, t335, fma(-t324 * t328, t329, t171)),
-        );
-    let t345 = t343
-        * fma(-t337 * t339, t341, fma(-t331 * t334, t336, fma(-t324 * t328, t330, t44)));
-    let t11_f = fma(
-        -t337 * t340,
-        t340,
-        fma(-t331 * t335, t335, fma(-t324 * t329, t329, p.i5zz + t45 + t119)),
-    );
-    let t346 = fma(-t342 * t344, t344, t11_f);
-    let t347 = 1.0 / t346;
-    let t348 = t347
-        * fma(
-            -t342 * t344,
-            t345,
-            fma(-t337 * t340, t341, fma(-t331 * t335, t336, -t324 * t329 * t330)),
-        );
-    let t12_f = fma(dq5, t267, fma(dq4, t266, fma(dq3, t265, dq2 * t264)));
-    let t13_f = fma(
-        dq4,
-        t270,
-        fma(dq3, t269, fma(dq2, fma(t0, t132, -t210), dq1 * t264)),
-    );
-    let t14_f = fma(dq4, t273, fma(dq3, t211 + t212, fma(dq2, t269, dq1 * t265)));
-    let t15_f = fma(
-        dq4,
-        fma(
-            p.o6z * p.m6,
-            fma(t0, fma(-t2 * t5, t22, t154), t233),
-            t7 * fma(t6, fma(t1, fma(t3 * t4, t68, -t140), t228), t231),
-        ),
-        fma(dq3, t273, fma(dq2, t270, dq1 * t266)),
-    );
-    let t16_f = fma(dq4, t276, fma(dq3, t274, fma(dq2, t271, dq1 * t267)));
-    let t17_f = fma(dq4, t277, fma(dq3, t275, fma(dq2, t272, dq1 * t268)));
-    let t18_f = fma(
+    let t46_f = fma(t65, t330, fma(t46, t334, fma(-0.5, t341, 0.5 * t340)));
+    let t47_f = fma(t90, t300, fma(t46, t304, fma(-0.5, t312, 0.5 * t311)));
+    let t48_f = fma(t120, t253, fma(t118, t260, fma(t117, t259, t116 * t257)));
+    let t49_f = fma(0.5, t277, fma(0.5, t276, fma(-t119, t254, t48_f)));
+    let t50_f = fma(0.5, t286, fma(-0.5, t281, fma(0.5, t280, t49_f)));
+    let t51_f = fma(
         -dq3,
-        fma(dq6, t275, fma(dq5, t274, t14_f)),
+        fma(0.5, t352, fma(-0.5, t349, fma(-t64, t331, t46_f))),
         fma(
             -dq2,
-            fma(dq6, t272, fma(dq5, t271, t13_f)),
-            fma(-dq1, fma(dq6, t268, t12_f), u[0]),
+            fma(t46, t54 + t334, fma(-0.5, t355, 0.5 * t354)),
+            fma(
+                -dq1,
+                0.5
+                    * (fma(-2.0 * t48, t58, fma(-2.0 * dq2, t49, 2.0 * t59))
+                        + (fma(-2.0 * t68, t82, fma(-2.0 * t61, t69, 2.0 * t83))
+                            + (fma(-2.0 * t28, t106, fma(-2.0 * t85, t92, 2.0 * t107))
+                                + t265))),
+                u[0],
+            ),
         ),
     );
-    let t349 = fma(
+    let t387 = fma(
         -dq6,
-        fma(dq5, t278, t17_f),
+        t245,
         fma(
             -dq5,
-            fma(
-                dq6,
-                t278,
-                fma(
-                    dq5 * t9,
-                    fma(
-                        p.i6zz,
-                        fma(t1, t250 - t249, t0 * (-t247 - t248)),
-                        p.i6xx * fma(t1, t249 - t250, t0 * (t247 + t248)),
-                    ),
-                    t16_f,
-                ),
-            ),
-            fma(-dq4, fma(dq6, t277, fma(dq5, t276, t15_f)), t18_f),
+            fma(-0.5, t290, fma(0.5, t289, t50_f)),
+            fma(-dq4, fma(0.5, t324, fma(-0.5, t321, fma(-t89, t301, t47_f))), t51_f),
         ),
     );
-    let t19_f = fma(
-        dq5,
-        t281,
-        fma(dq4, t280, fma(dq3, t279, dq1 * fma(-0.5, t173, -0.5 * t172))),
-    );
-    let t20_f = fma(0.5, t286, fma(dq1, t279, fma(0.5, t285, t284)));
-    let t21_f = fma(dq2, t283, fma(dq1, t280, fma(0.5, t285, t284)));
-    let t22_f = fma(
+    let t52_f = fma(-t66, t330, fma(t64, t332, fma(t46, t333, 0.5 * t339)));
+    let t53_f = fma(0.5, t350, fma(-0.5, t348, fma(0.5, t347, t52_f)));
+    let t54_f = fma(
         -dq2,
-        fma(0.5, t285, fma(dq4, t283, 0.5 * dq3 * p.o3z * t259) + t284),
+        fma(0.5, fma(-2.0 * p.o2y, t57, 2.0 * t59) + t339, t46 * (t53 + t333)),
         fma(
             -dq1,
-            fma(dq6, t282, t19_f),
-            fma(-t0, fma(p.g, fma(-p.m2, p.c2z, t98 + t169), t322), u[1]) - t323,
-        ),
-    );
-    let t23_f = fma(
-        -dq5,
-        fma(dq1, t281, t288) + t289 + t290 + t291 + t293,
-        fma(
-            -dq4,
-            fma(dq4 * p.o6z * p.m6, fma(-p.o4z, t4, p.o3z * t16), fma(dq3, t287, t21_f)),
+            fma(0.5, t355, 0.5 * t354),
             fma(
-                -dq3,
+                -t0,
                 fma(
-                    dq4,
-                    t287,
+                    p.g,
                     fma(
-                        dq3,
-                        fma(
-                            -p.o3z * p.o4z * t3,
-                            t89,
-                            p.o3z * fma(-p.m3 * p.c3z, t3, p.o6z * p.m6 * t16),
-                        ),
-                        t20_f,
+                        -p.m2,
+                        p.c2z,
+                        fma(p.o6z * p.m6 * t3, t4, p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6)),
                     ),
+                    t361,
                 ),
-                t22_f,
-            ),
+                u[1],
+            ) - t362,
         ),
     );
-    let t350 = fma(
-        -t326,
-        t349,
-        fma(
-            -dq6,
-            fma(0.5, t296, fma(0.5, t295, fma(0.5, t294, dq1 * t282))) + t297,
-            t23_f,
-        ),
+    let t55_f = fma(
+        -dq5,
+        t293,
+        fma(-dq4, t325, fma(-dq3, fma(-0.5, t351, t53_f), t54_f)),
     );
-    let t24_f = fma(
-        dq5,
-        t300,
-        fma(
-            dq4,
-            t299,
-            fma(
-                dq2,
-                t298,
-                dq1 * fma(-0.5, t177, fma(-0.5, t176, fma(-0.5, t175, t178 - t174))),
-            ),
-        ),
+    let t388 = fma(-t364, t387, fma(-dq6, t244, t55_f));
+    let t56_f = fma(
+        t60,
+        fma(-0.5, t343, 0.5 * t338),
+        fma(t66, t346, fma(t64, t345, t353 + t357)),
     );
-    let t25_f = fma(
+    let t57_f = fma(
         -dq2,
-        fma(dq1, t298, fma(-0.5, t286, fma(0.5, t285, t284))) - t302,
+        t353 + t357,
         fma(
             -dq1,
-            fma(dq6, t301, t24_f),
-            fma(-t0, fma(p.g * p.o6z * p.m6 * t3, t4, t322), u[2] - t323),
+            fma(-0.5, t352, fma(-0.5, t349, fma(0.5, t341, 0.5 * t340))),
+            fma(-t0, fma(p.g * p.o6z * p.m6 * t3, t4, t361), u[2] - t362),
         ),
     );
-    let t26_f = fma(
+    let t58_f = fma(
         -dq5,
-        fma(dq1, t300, t288 + t289 + t290 + t291 + t293),
+        fma(t18, t295, fma(t60, t294, t293)),
         fma(
             -dq4,
-            fma(dq1, t299, fma(0.5, t285, t284) - t302) - t303 - t304,
-            fma(-dq3, fma(0.5, t285, t284) - t302, t25_f),
-        ),
-    );
-    let t351 = fma(
-        -t333,
-        t350,
-        fma(
-            -t327,
-            t349,
             fma(
-                -dq6,
-                fma(dq1, t301, fma(0.5, t296, fma(0.5, t295, 0.5 * t294)) + t297),
-                t26_f,
+                t18,
+                fma(t46, t301, fma(-0.5, t313, fma(-0.5, t307, t91 * t299))),
+                fma(t60, fma(t89, t299, fma(0.5, t315, 0.5 * t309)), t325),
             ),
+            fma(-dq3, fma(t18, fma(-0.5, t337, 0.5 * t342), t56_f), t57_f),
         ),
     );
-    let t27_f = fma(
-        dq5,
-        t307,
-        fma(
-            dq3,
-            t306,
-            fma(
-                dq2,
-                t305,
-                dq1 * fma(-0.5, t187, fma(-0.5, t186, fma(-0.5, t185, -0.5 * t184))),
-            ),
-        ),
+    let t389 = fma(
+        -t371,
+        t388,
+        fma(-t365, t387, fma(-dq6, fma(t18, t247, fma(t60, t246, t244)), t58_f)),
     );
-    let t28_f = fma(
+    let t59_f = fma(t60, t327, fma(t66, t318, fma(t64, t317, t326 + t358)));
+    let t60_f = fma(t84, t327, fma(t91, t318, fma(t89, t317, t326 + t358)));
+    let t61_f = fma(
         -dq2,
-        fma(dq2, fma(-0.5, t260, t85), fma(dq1, t305, fma(0.5, t285, t284) + t304)),
-        fma(-dq1, fma(dq6, t308, t27_f), fma(-p.g * p.o6z * p.m6, t229, u[3])),
-    );
-    let t29_f = fma(
-        -dq5,
-        fma(dq1, t307, t288 + t289 + t290 + t291 + t293),
+        t326 + t358,
         fma(
-            -dq4,
-            fma(0.5, t285, t284),
-            fma(-dq3, fma(dq1, t306, fma(0.5, t285, t284) + t303 + t304), t28_f),
-        ),
-    );
-    let t30_f = fma(
-        -t334,
-        t350,
-        fma(
-            -t328,
-            t349,
+            -dq1,
+            fma(-0.5, t324, fma(-0.5, t321, fma(0.5, t312, 0.5 * t311))),
             fma(
-                -dq6,
-                fma(dq1, t308, fma(0.5, t296, fma(0.5, t295, 0.5 * t294)) + t297),
-                t29_f,
+                -p.g * p.o6z * p.m6,
+                fma(t0, fma(t3, t4, t2 * t5), t1 * fma(-t3, t5, t2 * t4)),
+                u[3],
             ),
         ),
     );
-    let t352 = fma(-t339, t351, t30_f);
-    let t31_f = fma(
-        dq4,
-        t311,
-        fma(
-            dq3,
-            t310,
-            fma(dq2, t309, dq1 * fma(-0.5, t194, fma(-0.5, t193, -0.5 * t192))),
-        ),
+    let t62_f = fma(
+        -dq5,
+        fma(t25, t295, fma(t84, t294, t293)),
+        fma(-dq4, fma(t25, t328, t60_f), fma(-dq3, fma(t18, t328, t59_f), t61_f)),
     );
-    let t32_f = fma(dq4, t313, fma(dq3, t313, fma(dq2, t313, dq1 * t312)));
-    let t33_f = fma(
+    let t63_f = fma(
+        -t372,
+        t388,
+        fma(-t366, t387, fma(-dq6, fma(t25, t247, fma(t84, t246, t244)), t62_f)),
+    );
+    let t390 = fma(-t377, t389, t63_f);
+    let t64_f = fma(-0.5, t281, fma(0.5, t280, fma(0.5, t277, 0.5 * t276)));
+    let t65_f = fma(t66, t273, fma(t65, t272, fma(t64, t271, t296 + t359)));
+    let t66_f = fma(t91, t273, fma(t90, t272, fma(t89, t271, t296 + t359)));
+    let t67_f = fma(t161, t169, fma(t158, t174, fma(t157, t173, t156 * t172)));
+    let t68_f = fma(0.5, t206, fma(0.5, t205, fma(-t160, t170, t67_f)));
+    let t69_f = fma(-0.5, t215, fma(0.5, t214, fma(0.5, t207, t68_f)));
+    let t70_f = fma(0.5, t232, fma(-0.5, t227, fma(0.5, t226, t69_f)));
+    let t71_f = fma(-0.5, t222, fma(t158, t168, fma(-t156, t170, p.m6 * t160)));
+    let t72_f = fma(
+        t109,
+        fma(-0.5, t241, fma(0.5, t240, fma(0.5, t223, t71_f))),
+        fma(t108, t246, fma(t27, t245, t24 * fma(-0.5, t233, t70_f))),
+    );
+    let t73_f = fma(
         -dq3,
-        fma(dq1, t310, t314 - t288 - t289 - t290),
+        fma(t18, t298, fma(t60, t297, t65_f)),
         fma(
             -dq2,
-            fma(dq1, t309, -t288) - t289 - t290 + t314,
-            fma(-dq1, fma(dq6, t312, t31_f), u[4]),
+            t296 + t359,
+            fma(-dq1, fma(0.5, t290, fma(-0.5, t289, fma(-0.5, t286, t64_f))), u[4]),
         ),
     );
-    let t34_f = fma(
+    let t74_f = fma(
         -dq6,
-        fma(dq5, t315, t32_f),
+        fma(t110, t247, t72_f),
         fma(
             -dq5 * dq6,
-            t315,
-            fma(-dq4, fma(dq1, t311, t314 - t288 - t289 - t290), t33_f),
+            fma(-p.i6zz * t8, t9, p.i6xx * t8 * t9),
+            fma(-dq4, fma(t25, t298, fma(t84, t297, t66_f)), t73_f),
         ),
     );
-    let t35_f = fma(-t340, t351, fma(-t335, t350, fma(-t329, t349, t34_f)));
-    let t353 = fma(-t344, t352, t35_f);
-    let t36_f = fma(
-        -t337 * t341,
-        t341,
-        fma(-t331 * t336, t336, fma(-t324 * t330, t330, p.i6yy)),
+    let t75_f = fma(-t378, t389, fma(-t373, t388, fma(-t367, t387, t74_f)));
+    let t391 = fma(-t382, t390, t75_f);
+    let t76_f = fma(
+        -t375 * t379,
+        t379,
+        fma(-t369 * t374, t374, fma(-t356 * t368, t368, p.i6yy)),
     );
-    let t37_f = fma(
-        dq4,
-        t318,
-        fma(
-            dq3,
-            t317,
-            fma(
-                dq2,
-                t316,
-                dq1 * fma(-0.5, t209, fma(-0.5, t208, fma(-0.5, t207, t196 - t195))),
-            ),
-        ),
+    let t77_f = fma(t66, t204, fma(t65, t203, fma(t64, t202, t248 + t360)));
+    let t78_f = fma(t91, t204, fma(t90, t203, fma(t89, t202, t248 + t360)));
+    let t79_f = fma(0.5, t214, fma(0.5, t207, fma(0.5, t206, 0.5 * t205)));
+    let t80_f = fma(0.5, t227, fma(-0.5, t226, fma(-0.5, t215, t79_f)));
+    let t81_f = fma(t119, t202, fma(t118, t201, fma(t117, t200, t116 * t199)));
+    let t82_f = fma(
+        t24,
+        fma(0.5, t233, fma(-0.5, t232, t80_f)),
+        fma(t121, t204, fma(t120, t203, t81_f)),
     );
-    let t38_f = fma(-0.5, t296, fma(-0.5, t295, fma(-0.5, t294, t321)));
-    let t39_f = fma(-0.5, t296, fma(-0.5, t295, fma(-0.5, t294, t321)));
-    let t40_f = fma(dq4, t320, fma(dq3, t320, fma(dq2, t320, dq1 * t319)));
-    let t41_f = fma(
+    let t83_f = fma(
+        t109,
+        fma(0.5, t241, fma(-0.5, t240, fma(-0.5, t222, 0.5 * t223))),
+        fma(t108, t250, fma(t27, t249, t82_f)),
+    );
+    let t84_f = fma(
         -dq3,
-        fma(dq1, t317, t38_f),
+        fma(t18, t251, fma(t60, t250, t77_f)),
+        fma(-dq2, t248 + t360, fma(-dq1, t249, u[5])),
+    );
+    let t85_f = fma(
+        -t368,
+        t387,
         fma(
-            -dq2,
-            fma(-0.5, t296, fma(-0.5, t295, fma(-0.5, t294, dq1 * t316))) + t321,
-            fma(-dq1, fma(dq5, t319, t37_f), u[5]),
+            -dq5,
+            fma(t110, t251, t83_f),
+            fma(-dq4, fma(t25, t251, fma(t84, t250, t78_f)), t84_f),
         ),
     );
-    let t42_f = fma(
-        -t330,
-        t349,
-        fma(-dq5, fma(dq5, t196 - t195, t40_f), fma(-dq4, fma(dq1, t318, t39_f), t41_f)),
-    );
-    let t43_f = fma(-t345, t352, fma(-t341, t351, fma(-t336, t350, t42_f)));
-    let t354 = (1.0 / fma(-t346 * t348, t348, fma(-t342 * t345, t345, t36_f)))
-        * fma(-t348, t353, t43_f);
-    let t355 = fma(-t348, t354, t347 * t353);
-    let t356 = fma(-t345, t354, fma(-t344, t355, t343 * t352));
-    let t357 = fma(-t341, t354, fma(-t340, t355, fma(-t339, t356, t338 * t351)));
-    let t44_f = fma(-t335, t355, fma(-t334, t356, fma(-t333, t357, t332 * t350)));
-    let t358 = fma(-t336, t354, t44_f);
-    let t45_f = fma(-t328, t356, fma(-t327, t357, fma(-t326, t358, t325 * t349)));
+    let t86_f = fma(-t383, t390, fma(-t379, t389, fma(-t374, t388, t85_f)));
+    let t392 = (1.0 / fma(-t384 * t386, t386, fma(-t380 * t383, t383, t76_f)))
+        * fma(-t386, t391, t86_f);
+    let t393 = fma(-t386, t392, t385 * t391);
+    let t394 = fma(-t383, t392, fma(-t382, t393, t381 * t390));
+    let t395 = fma(-t379, t392, fma(-t378, t393, fma(-t377, t394, t376 * t389)));
+    let t87_f = fma(-t373, t393, fma(-t372, t394, fma(-t371, t395, t370 * t388)));
+    let t396 = fma(-t374, t392, t87_f);
+    let t88_f = fma(-t366, t394, fma(-t365, t395, fma(-t364, t396, t363 * t387)));
     [
         dq1,
         dq2,
@@ -4261,12 +3167,12 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         dq4,
         dq5,
         dq6,
-        fma(-t330, t354, fma(-t329, t355, t45_f)),
-        t358,
-        t357,
-        t356,
-        t355,
-        t354,
+        fma(-t368, t392, fma(-t367, t393, t88_f)),
+        t396,
+        t395,
+        t394,
+        t393,
+        t392,
     ]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
@@ -4363,1658 +3269,1375 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let s11_12 = s[76];
     let s12_12 = s[77];
     let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = t2 * t5;
-    let t11 = t3 * t4;
-    let t12 = -t10 - t11;
-    let t13 = t2 * t4;
-    let t14 = t3 * t5;
-    let t15 = t13 - t14;
-    let t16 = t14 - t13;
-    let t17 = t1 * t12;
-    let t18 = t0 * t16;
-    let t19 = t1 * t15;
-    let t20 = t0 * t12;
-    let t21 = t1 * t16;
-    let t22 = p.o2y + p.o3y + p.o5y;
-    let t23 = t5 * t6 * t8;
-    let t24 = t4 * t9;
-    let t25 = -t23 - t24;
-    let t26 = t5 * t6 * t9;
-    let t27 = t4 * t8;
-    let t28 = t27 - t26;
-    let t29 = t4 * t6 * t8;
-    let t30 = t5 * t9;
-    let t31 = t30 - t29;
-    let t32 = t4 * t6 * t9;
-    let t33 = t5 * t8;
-    let t34 = -t32 - t33;
-    let t35 = t2 * t25;
-    let t36 = t3 * t31;
-    let t37 = t35 + t36;
-    let t38 = t3 * t25;
-    let t39 = t2 * t31;
-    let t40 = p.m2 * p.c2z * p.c2z;
-    let t41 = p.o3z * t2;
-    let t42 = p.m3 * p.c3z * p.c3z;
-    let t43 = p.o4z * t5;
-    let t44 = p.i6yy * t6;
-    let t45 = p.i6xx * t9 * t9;
-    let t46 = p.o6z * p.o6z * p.m6;
-    let t47 = t9 * t9;
-    let t48 = p.i6zz * t9 * t9;
-    let t49 = 1.0 - t47;
-    let t50 = fma(p.i6xx, t49, p.i5xx - p.i5yy - p.i6yy + t48);
-    let t51 = t7 * t7 * t50;
-    let t52 = fma(2.0, t47, -1.0);
-    let t53 = p.i6xx * t52;
-    let t54 = fma(-2.0, t47, 1.0);
-    let t55 = p.i6zz * t54;
-    let t56 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t46 + t51 + t53 + t55;
-    let t57 = t5 * t56;
-    let t58 = p.i6zz - p.i6xx;
-    let t59 = t4 * t6 * t8 * t9 * t58;
-    let t60 = p.o4z * p.o6z * p.m6;
-    let t61 = fma(2.0, t59, t57) + t60;
-    let t62 = t4 * t56;
-    let t63 = p.i6xx - p.i6zz;
-    let t64 = t5 * t6 * t8 * t9 * t63;
-    let t65 = fma(2.0, t64, t62);
-    let t66 = t3 * t65;
-    let t67 = fma(p.o3z * p.o6z, p.m6, fma(2.0, t66, 2.0 * t2 * t61));
-    let t68 = fma(p.i6xx, t47 - 1.0, p.i5yy - p.i5xx + p.i6yy - t48);
-    let t69 = t7 * t7 * t68;
-    let t70 = p.i6xx * t54;
-    let t71 = p.i6zz * t52;
-    let t72 = p.i4xx - p.i4zz + p.i5xx - p.i5zz + t46 + t69 + t70 + t71;
-    let t73 = t5 * t72;
-    let t74 = t4 * t6 * t8 * t9 * t63;
-    let t75 = fma(2.0, t74, t73 - t60);
-    let t76 = t2 * t65;
-    let t77 = fma(t3, t75, t76);
-    let t78 = fma(2.0 * t1, t77, t0 * t67);
-    let t79 = -p.m4 - p.m5 - p.m6;
-    let t80 = p.o4z * p.o4z * t79;
-    let t81 = p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t42 + t46 + t69 + t70
-        + t71 + t80;
-    let t82 = p.m3 * p.c3z;
-    let t83 = fma(p.o4z, t79, -t82);
-    let t84 = p.o4z * p.o6z * p.m6 * t4;
-    let t85 = fma(t6 * t8 * t9, t58, t84);
-    let t86 = t3 * t85;
-    let t87 = fma(2.0, t86, fma(p.o3z, t83, t2 * t81));
-    let t88 = p.m4 + p.m5 + p.m6;
-    let t89 = p.o4z * t88;
-    let t90 = p.o4z * p.o4z * t88;
-    let t91 = p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t42 - t46 + t51 + t53
-        + t55 + t90;
-    let t92 = t2 * t85;
-    let t93 = p.o3z * p.o6z * p.m6 * t4;
-    let t94 = fma(2.0, t92, t3 * t91) + t93;
-    let t95 = fma(t1, t94, fma(t0, t87, t5 * t78));
-    let t96 = fma(p.o6z * p.m6, p.o4z + t41, fma(2.0, t59, t57));
-    let t97 = fma(
-        p.o3z,
-        fma(2.0 * t2, t83, p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6)),
-        fma(
-            2.0 * t5,
-            t96,
-            p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t40
-                - t42 + t46 + t69 + t70 + t71 + t80,
-        ),
-    );
-    let t98 = p.o6z * p.m6 * (-p.o4z - t41);
-    let t99 = t73 + t98;
-    let t100 = t5 * t5;
-    let t101 = fma(p.i6zz, fma(2.0, t100, -1.0), p.i6xx * fma(-2.0, t100, 1.0));
-    let t102 = fma(t6 * t8 * t9, t101, t4 * t99);
-    let t103 = fma(2.0 * t0, t102, fma(t1, t97, 2.0 * t3 * t95));
-    let t104 = fma(
-        2.0 * t5,
-        t61,
-        p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t42 + t46 + t69 + t70 + t71
-            + t80,
-    );
-    let t105 = t4 * t72;
-    let t106 = t5 * t6 * t8 * t9 * t58;
-    let t107 = fma(2.0, t106, t105);
-    let t108 = fma(t5, t107, fma(t6 * t8 * t9, t63, -t84));
-    let t109 = fma(2.0 * t2, t108, fma(-2.0, t93, t3 * t104));
-    let t110 = fma(2.0, t98, fma(2.0, t74, t73));
-    let t111 = p.m3 + p.m4 + p.m5 + p.m6;
-    let t112 = p.o3y * t111;
-    let t113 = p.m5 + p.m6;
-    let t114 = p.o5y * t113;
-    let t115 = p.o3z * t111;
-    let t116 = t82 + t89;
-    let t117 = p.i6zz * t49;
-    let t118 = t4 * t6 * t50;
-    let t119 = t5 * t8 * t9 * t58;
-    let t120 = t118 + t119;
-    let t121 = -p.o2y - p.o3y - p.o5y;
-    let t122 = p.o6z * p.m6 * t5 * t121;
-    let t123 = fma(
-        p.m3 * p.c3z,
-        p.o2y + p.o3y,
-        fma(t7, t120, p.o4z * fma(p.o3y, t88, fma(p.o2y, t88, t114))) + t122,
-    );
-    let t124 = t2 * t123;
-    let t125 = t4 * t8 * t9 * t58;
-    let t126 = fma(t5 * t6, t68, t125);
-    let t127 = p.o6z * p.m6 * t4 * t121;
-    let t128 = fma(t7, t126, t127);
-    let t129 = t3 * t128;
-    let t130 = fma(
-        p.o2y * p.m2,
-        p.c2z,
-        fma(p.o3z, fma(p.o2y, t111, t112 + t114), t124 + t129),
-    );
-    let t131 = t3 * t123;
-    let t132 = t5 * t6 * t50;
-    let t133 = fma(t4 * t8 * t9, t63, t132);
-    let t134 = fma(p.o6z * p.m6 * t4, t22, t7 * t133);
-    let t135 = fma(t2, t134, t131);
-    let t136 = t0 * t135;
-    let t137 = t124 + t129;
-    let t138 = t2 * t5 * t50;
-    let t139 = t3 * t4 * t50;
-    let t140 = t138 + t139;
-    let t141 = t2 * t4 * t50;
-    let t142 = fma(t3 * t5, t68, t141);
-    let t143 = fma(t1, t142, t0 * t140);
-    let t144 = t10 + t11;
-    let t145 = fma(t1, t144, t18);
-    let t146 = p.i6zz * t145;
-    let t147 = fma(p.i6xx, fma(t0, t15, t17), t146);
-    let t148 = fma(t8 * t9, t147, t6 * t143);
-    let t149 = t3 * t5 * t121;
-    let t150 = fma(t2 * t4, t22, t149);
-    let t151 = t2 * t5 * t121;
-    let t152 = t3 * t4 * t121;
-    let t153 = t151 + t152;
-    let t154 = t23 + t24;
-    let t155 = t3 * t154;
-    let t156 = t39 + t155;
-    let t157 = t2 * t154;
-    let t158 = t29 - t30;
-    let t159 = t3 * t158;
-    let t160 = t157 + t159;
-    let t161 = t2 * t158;
-    let t162 = t38 + t161;
-    let t163 = fma(p.i6zz, fma(t1, t162, t0 * t160), p.i6xx * fma(t1, t156, t0 * t37));
-    let t164 = t20 + t21;
-    let t165 = p.o6z * p.m6 * t5;
-    let t166 = t82 + t89 - t165;
-    let t167 = p.o4z * fma(-2.0, t165, t89);
-    let t168 = t7 * t8 * t9 * t58;
-    let t169 = t0 * t103;
-    let t170 = t1
-        * fma(
-            -2.0 * t1,
-            t102,
-            fma(
-                t0,
-                t97,
-                2.0 * t3
-                    * fma(t0, t94, fma(-t1, t87, t5 * fma(-t1, t67, 2.0 * t0 * t77))),
-            ),
-        );
-    let t171 = p.o3z * p.o6z * p.m6 * t3 * t5;
-    let t172 = t1
-        * fma(
-            2.0 * p.o3z * p.o6z * p.m6 * t0 * t3,
-            t4,
-            fma(
-                t1,
-                fma(-2.0 * p.o3z * t3, t83, -2.0 * t171),
-                fma(
-                    2.0 * t3,
-                    fma(
-                        t1,
-                        fma(-2.0, t86, t2 * t91),
-                        fma(
-                            t0,
-                            fma(-t3, t81, 2.0 * t92),
-                            t5
-                                * fma(
-                                    2.0 * t1,
-                                    fma(t2, t75, -t66),
-                                    t0 * fma(-2.0 * t3, t61, 2.0 * t76),
-                                ),
-                        ),
-                    ),
-                    2.0 * t2 * t95,
-                ),
-            ),
-        );
-    let t173 = t2 * t109;
-    let t174 = t3 * fma(-2.0 * t3, t108, t2 * t104);
-    let t175 = p.o3z * t3 * t116;
-    let t176 = fma(-2.0, t106, t62);
-    let t177 = fma(2.0, t74, -t57);
-    let t178 = fma(-2.0, t64, t105);
-    let t179 = p.o3z * p.o6z * p.m6 * t5;
-    let t180 = t5 * t176;
-    let t181 = t1
-        * fma(
-            2.0 * t0,
-            fma(
-                t6 * t8 * t9,
-                fma(-4.0 * p.i6xx * t4, t5, 4.0 * p.i6zz * t4 * t5),
-                fma(-t5, t99, t4 * t4 * t72),
-            ),
-            fma(
-                t1,
-                fma(2.0, t180, 2.0 * t4 * t96),
-                2.0 * t3
-                    * fma(
-                        t1,
-                        -2.0 * p.o4z * p.o6z * p.m6 * t2 * t5 - t179,
-                        fma(
-                            -2.0 * p.o4z * p.o6z * p.m6 * t0 * t3,
-                            t5,
-                            fma(
-                                t5,
-                                fma(
-                                    2.0 * t1,
-                                    fma(t2, t177, t3 * t178),
-                                    t0 * fma(2.0 * t3, t177, 2.0 * t2 * t176),
-                                ),
-                                t4 * t78,
-                            ),
-                        ),
-                    ),
-            ),
-        );
-    let t182 = t3
-        * fma(
-            2.0 * t2,
-            fma(t5, fma(2.0, t59, -t73), fma(t4, t107, p.o4z * p.o6z * p.m6 * t5)),
-            fma(t3, fma(2.0 * t4, t61, 2.0 * t180), 2.0 * t179),
-        );
-    let t183 = t4 * t110;
-    let t184 = t5 * t178;
-    let t185 = fma(-2.0 * t4 * t7 * t8 * t9, t58, 2.0 * t5 * t6 * t7 * t50);
-    let t186 = fma(-2.0 * t5 * t7 * t8 * t9, t63, 2.0 * t4 * t6 * t7 * t50);
-    let t187 = fma(-2.0 * t4 * t7 * t8 * t9, t63, 2.0 * t5 * t6 * t7 * t68);
-    let t188 = fma(2.0 * t5, t185, 2.0 * t6 * t7 * t68);
-    let t189 = t1
-        * fma(
-            2.0 * t0,
-            fma(-t7 * t8 * t9, t101, 2.0 * t4 * t5 * t6 * t7 * t68),
-            fma(
-                t1,
-                t188,
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(-2.0 * t2 * t7 * t8 * t9, t58, 2.0 * t3 * t6 * t7 * t50),
-                        fma(
-                            t0,
-                            fma(-2.0 * t3 * t7 * t8 * t9, t58, 2.0 * t2 * t6 * t7 * t68),
-                            t5
-                                * fma(
-                                    2.0 * t1,
-                                    fma(t2, t186, t3 * t187),
-                                    t0 * fma(2.0 * t3, t186, 2.0 * t2 * t185),
-                                ),
-                        ),
-                    ),
-            ),
-        );
-    let t190 = t3
-        * fma(
-            2.0 * t2,
-            fma(
-                -t7 * t8 * t9,
-                t63,
-                t5 * fma(-2.0 * t5 * t7 * t8 * t9, t58, 2.0 * t4 * t6 * t7 * t68),
-            ),
-            t3 * t188,
-        );
-    let t191 = t5 * t187;
-    let t192 = p.i6xx * t8 * t9;
-    let t193 = p.i6zz * t8 * t9;
-    let t194 = fma(-2.0, t192, 2.0 * t193);
-    let t195 = fma(t7 * t7, t194, fma(-4.0, t193, 4.0 * t192));
-    let t196 = fma(
-        2.0 * t4 * t6 * t8 * t8,
+    let t1 = q3.cos();
+    let t2 = q3.sin();
+    let t3 = q4.cos();
+    let t4 = q4.sin();
+    let t5 = q5.cos();
+    let t6 = q5.sin();
+    let t7 = q6.cos();
+    let t8 = q6.sin();
+    let t9 = p.i6yy * t5;
+    let t10 = -q2.sin();
+    let t11 = t0;
+    let t12 = -t0;
+    let t13 = t1 * t10;
+    let t14 = t2 * t10;
+    let t15 = fma(-t2, t11, t13);
+    let t16 = fma(t1, t11, t14);
+    let t17 = p.o3z * t11;
+    let t18 = p.o2y + p.o3y;
+    let t19 = fma(t1, t12, -t14);
+    let t20 = fma(t2, t12, t13);
+    let t21 = p.o3z * t10;
+    let t22 = fma(-t3, t16, -t4 * t15);
+    let t23 = fma(-t4, t16, t3 * t15);
+    let t24 = fma(p.o4z, t16, t17);
+    let t25 = fma(-t3, t20, -t4 * t19);
+    let t26 = fma(-t4, t20, t3 * t19);
+    let t27 = fma(p.o4z, t20, t21);
+    let t28 = t5 * t22;
+    let t29 = -t6 * t22;
+    let t30 = t6;
+    let t31 = t5;
+    let t32 = p.o5y + t18;
+    let t33 = t5 * t25;
+    let t34 = -t6 * t25;
+    let t35 = fma(-t8, t23, t7 * t28);
+    let t36 = fma(t7, t23, t8 * t28);
+    let t37 = fma(p.o6z, t23, t24);
+    let t38 = t7 * t30;
+    let t39 = t8 * t30;
+    let t40 = fma(-t8, t26, t7 * t33);
+    let t41 = fma(t7, t26, t8 * t33);
+    let t42 = fma(p.o6z, t26, t27);
+    let t43 = fma(-p.i6zz * t7, t8, p.i6xx * t7 * t8);
+    let t44 = -dq1;
+    let t45 = p.c2z * t11;
+    let t46 = p.c2z * t10;
+    let t47 = fma(p.i2zz * t10, t11, p.i2xx * t10 * t12);
+    let t48 = p.m2 * t45;
+    let t49 = p.o2y * p.m2;
+    let t50 = p.m2 * fma(t46, t46, fma(p.o2y, p.o2y, t45 * t45));
+    let t51 = -p.o2y * t48;
+    let t52 = fma(-t46, t48, t47);
+    let t53 = dq1 * t45;
+    let t54 = -dq2 * t45;
+    let t55 = p.m2 * t53;
+    let t56 = p.m2 * t54;
+    let t57 = p.m2 * fma(t46, t54, fma(p.o2y, t53, t45 * fma(-dq1, p.o2y, dq2 * t46)));
+    let t58 = -t21;
+    let t59 = dq2 + dq3;
+    let t60 = dq3 * t58;
+    let t61 = dq3 * t17;
+    let t62 = fma(t17, t59, -t61);
+    let t63 = dq1 * t58;
+    let t64 = fma(-t58, t59, t60);
+    let t65 = fma(p.c3z, t16, t17);
+    let t66 = fma(p.c3z, t20, t21);
+    let t67 = fma(p.i3zz * t16, t20, p.i3xx * t15 * t19);
+    let t68 = p.m3 * t65;
+    let t69 = p.m3 * t18;
+    let t70 = p.m3 * t66;
+    let t71 = t18 * t18;
+    let t72 = p.m3 * fma(t66, t66, fma(t65, t65, t71));
+    let t73 = -t18 * t68;
+    let t74 = fma(-t66, t68, t67);
+    let t75 = dq1 * t18;
+    let t76 = fma(t59, t66, t60) - t75;
+    let t77 = dq1 * t65;
+    let t78 = fma(-t59, t65, t61);
+    let t79 = p.m3 * t77;
+    let t80 = p.m3 * t78;
+    let t81 = p.m3 * fma(t66, t78, fma(t18, t77, t65 * t76));
+    let t82 = -t27;
+    let t83 = dq4 + t59;
+    let t84 = fma(dq4, t82, t60);
+    let t85 = fma(dq4, t24, t61);
+    let t86 = t24 * t83;
+    let t87 = t86 - t85;
+    let t88 = dq1 * t82;
+    let t89 = fma(-t82, t83, t84);
+    let t90 = fma(p.i4zz * t23, t26, p.i4xx * t22 * t25);
+    let t91 = p.m4 * t24;
+    let t92 = p.m4 * t18;
+    let t93 = p.m4 * t27;
+    let t94 = t24 * t24;
+    let t95 = t27 * t27;
+    let t96 = p.m4 * (t71 + t94 + t95);
+    let t97 = -t18 * t91;
+    let t98 = fma(-t27, t91, t90);
+    let t99 = t27 * t83;
+    let t100 = t84 - t75 + t99;
+    let t101 = dq1 * t24;
+    let t102 = t85 - t86;
+    let t103 = p.m4 * t101;
+    let t104 = p.m4 * t102;
+    let t105 = p.m4 * fma(t27, t102, fma(t18, t101, t24 * t100));
+    let t106 = t26 * t32;
+    let t107 = fma(-t24, t26, t23 * t27);
+    let t108 = -t23 * t32;
+    let t109 = dq5 * t23;
+    let t110 = fma(dq5, t26, dq1);
+    let t111 = fma(dq5, t106, t84);
+    let t112 = dq5 * t107;
+    let t113 = fma(dq5, t108, t85);
+    let t114 = t26 * t83;
+    let t115 = fma(-t26, t109, t23 * t110);
+    let t116 = -t23 * t83;
+    let t117 = fma(t26, t112, fma(-t107, t110, t83 * t108));
+    let t118 = fma(-t26, t111, fma(t23, t113, fma(-t108, t109, t106 * t110)));
+    let t119 = fma(-t23, t112, fma(-t83, t106, t107 * t109));
+    let t120 = fma(p.i5zz * t23, t23, fma(p.i5yy * t29, t29, p.i5xx * t28 * t28));
+    let t121 = fma(p.i5yy * t29, t31, p.i5xx * t28 * t30);
+    let t122 = fma(p.i5zz * t23, t26, fma(p.i5yy * t29, t34, p.i5xx * t28 * t33));
+    let t123 = fma(p.i5yy * t31, t31, p.i5xx * t30 * t30);
+    let t124 = fma(p.i5yy * t31, t34, p.i5xx * t30 * t33);
+    let t125 = fma(p.i5zz * t26, t26, fma(p.i5yy * t34, t34, p.i5xx * t33 * t33));
+    let t126 = p.m5 * t24;
+    let t127 = p.m5 * t32;
+    let t128 = p.m5 * t27;
+    let t129 = t32 * t32;
+    let t130 = p.m5 * (t94 + t95 + t129);
+    let t131 = fma(-t24, t126, t120) + t130;
+    let t132 = fma(-t32, t126, t121);
+    let t133 = fma(-t27, t126, t122);
+    let t134 = fma(-t32, t127, t123 + t130);
+    let t135 = fma(-t27, t127, t124);
+    let t136 = fma(-t27, t128, t125 + t130);
+    let t137 = fma(-t32, t110, t99 + t111);
+    let t138 = fma(-t27, t109, fma(t24, t110, t112));
+    let t139 = fma(t32, t109, t113 - t86);
+    let t140 = t109 * t124;
+    let t141 = p.m5 * t137;
+    let t142 = p.m5 * t138;
+    let t143 = p.m5 * t139;
+    let t144 = p.m5 * fma(t27, t139, fma(t32, t138, t24 * t137));
+    let t145 = fma(-t31, t42, t32 * t34);
+    let t146 = fma(-t34, t37, t29 * t42);
+    let t147 = fma(-t29, t32, t31 * t37);
+    let t148 = fma(dq6, t29, t109);
+    let t149 = fma(dq6, t31, t83);
+    let t150 = fma(dq6, t34, t110);
+    let t151 = fma(dq6, t145, t111);
+    let t152 = fma(dq6, t146, t112);
+    let t153 = fma(dq6, t147, t113);
+    let t154 = fma(-t31, t150, t34 * t149);
+    let t155 = fma(-t34, t148, t29 * t150);
+    let t156 = fma(-t29, t149, t31 * t148);
+    let t157 = fma(-t31, t153, fma(t34, t152, fma(-t146, t150, t147 * t149)));
+    let t158 = fma(-t34, t151, fma(t29, t153, fma(-t147, t148, t145 * t150)));
+    let t159 = fma(-t29, t152, fma(t31, t151, fma(-t145, t149, t146 * t148)));
+    let t160 = fma(p.i6zz * t36, t36, fma(p.i6yy * t29, t29, p.i6xx * t35 * t35));
+    let t161 = fma(p.i6zz * t36, t39, fma(p.i6yy * t29, t31, p.i6xx * t35 * t38));
+    let t162 = fma(p.i6zz * t36, t41, fma(p.i6yy * t29, t34, p.i6xx * t35 * t40));
+    let t163 = fma(p.i6zz * t39, t39, fma(p.i6yy * t31, t31, p.i6xx * t38 * t38));
+    let t164 = fma(p.i6zz * t39, t41, fma(p.i6yy * t31, t34, p.i6xx * t38 * t40));
+    let t165 = fma(p.i6zz * t41, t41, fma(p.i6yy * t34, t34, p.i6xx * t40 * t40));
+    let t166 = p.m6 * t37;
+    let t167 = p.m6 * t32;
+    let t168 = p.m6 * t42;
+    let t169 = p.m6 * fma(t42, t42, fma(t37, t37, t129));
+    let t170 = fma(-t37, t166, t160) + t169;
+    let t171 = fma(-t32, t166, t161);
+    let t172 = fma(-t42, t166, t162);
+    let t173 = fma(-t32, t167, t163 + t169);
+    let t174 = fma(-t42, t167, t164);
+    let t175 = fma(-t42, t168, t165 + t169);
+    let t176 = fma(-t32, t150, fma(t42, t149, t151));
+    let t177 = fma(-t42, t148, fma(t37, t150, t152));
+    let t178 = fma(-t37, t149, fma(t32, t148, t153));
+    let t179 = t149 * t162;
+    let t180 = t150 * t161;
+    let t181 = t148 * t164;
+    let t182 = p.m6 * t176;
+    let t183 = p.m6 * t177;
+    let t184 = p.m6 * t178;
+    let t185 = p.m6 * fma(t42, t178, fma(t32, t177, t37 * t176));
+    let t0_f = fma(-t150, t163, fma(t149, t164, fma(-t148, t162, t150 * t160)));
+    let t186 = fma(-t37, t183, fma(-t32, t182, t0_f));
+    let t1_f = fma(-t150, t164, fma(t149, t165, fma(-t149, t160, t148 * t161)));
+    let t187 = fma(-t37, t184, fma(-t42, t182, t1_f));
+    let t188 = fma(-2.0 * t32, t183, fma(2.0, t185, fma(-2.0, t181, 2.0 * t180)));
+    let t2_f = fma(-t148, t165, fma(t150, t162, fma(-t149, t161, t148 * t163)));
+    let t189 = fma(-t32, t184, fma(-t42, t183, t2_f));
+    let t190 = fma(-2.0 * t42, t184, fma(2.0, t185, fma(-2.0, t179, 2.0 * t181)));
+    let t3_f = fma(t153, t167, fma(t150, t172, fma(t149, t171, t148 * t170)));
+    let t191 = fma(-t152, t168, t3_f);
+    let t4_f = fma(t151, t168, fma(t150, t174, fma(t149, t173, t148 * t171)));
+    let t192 = fma(-t153, t166, t4_f);
+    let t5_f = fma(t152, t166, fma(t150, t175, fma(t149, t174, t148 * t172)));
+    let t193 = fma(-t151, t167, t5_f);
+    let t194 = fma(t149, t168, fma(-t150, t167, p.m6 * t151));
+    let t195 = fma(t150, t166, fma(-t148, t168, p.m6 * t152));
+    let t196 = fma(t148, t167, fma(-t149, t166, p.m6 * t153));
+    let t6_f = fma(t147, t167, fma(t34, t172, fma(t31, t171, t29 * t170)));
+    let t197 = fma(-t146, t168, t6_f);
+    let t7_f = fma(t145, t168, fma(t34, t174, fma(t31, t173, t29 * t171)));
+    let t198 = fma(-t147, t166, t7_f);
+    let t8_f = fma(t146, t166, fma(t34, t175, fma(t31, t174, t29 * t172)));
+    let t199 = fma(-t145, t167, t8_f);
+    let t200 = fma(t31, t168, fma(-t34, t167, p.m6 * t145));
+    let t201 = fma(t34, t166, fma(-t29, t168, p.m6 * t146));
+    let t202 = fma(t29, t167, fma(-t31, t166, p.m6 * t147));
+    let t203 = t29 * fma(-2.0 * t37, t182, fma(2.0, t185, fma(-2.0, t180, 2.0 * t179)));
+    let t204 = t31 * t186;
+    let t205 = t34 * t187;
+    let t206 = t29 * t186;
+    let t207 = t31 * t188;
+    let t208 = t34 * t189;
+    let t209 = t29 * t187;
+    let t210 = t31 * t189;
+    let t211 = t34 * t190;
+    let t212 = t147 * t183;
+    let t213 = t146 * t184;
+    let t214 = t145 * t184;
+    let t215 = t147 * t182;
+    let t216 = t146 * t182;
+    let t217 = t145 * t183;
+    let t218 = t34 * t183;
+    let t219 = t31 * t184;
+    let t220 = t29 * t184;
+    let t221 = t34 * t182;
+    let t222 = t31 * t182;
+    let t223 = t29 * t183;
+    let t224 = t31 * t193;
+    let t225 = t34 * t192;
+    let t226 = t34 * t191;
+    let t227 = t29 * t193;
+    let t228 = t29 * t192;
+    let t229 = t31 * t191;
+    let t230 = t146 * t196;
+    let t231 = t147 * t195;
+    let t232 = t147 * t194;
+    let t233 = t145 * t196;
+    let t234 = t145 * t195;
+    let t235 = t146 * t194;
+    let t236 = t31 * t196;
+    let t237 = t34 * t195;
+    let t238 = t34 * t194;
+    let t239 = t29 * t196;
+    let t240 = t29 * t195;
+    let t241 = t31 * t194;
+    let t9_f = fma(t157, t168, fma(t156, t174, fma(t155, t173, t154 * t171)));
+    let t10_f = fma(0.5, t207, fma(0.5, t206, fma(-t159, t166, t9_f)));
+    let t11_f = fma(-0.5, t215, fma(0.5, t214, fma(0.5, t208, t10_f)));
+    let t12_f = fma(0.5, t232, fma(-0.5, t227, fma(0.5, t226, t11_f)));
+    let t242 = fma(-0.5, t233, t12_f);
+    let t13_f = fma(t158, t166, fma(t156, t175, fma(t155, t174, t154 * t172)));
+    let t14_f = fma(0.5, t210, fma(0.5, t209, fma(-t157, t167, t13_f)));
+    let t15_f = fma(-0.5, t217, fma(0.5, t216, fma(0.5, t211, t14_f)));
+    let t16_f = fma(0.5, t234, fma(-0.5, t229, fma(0.5, t228, t15_f)));
+    let t243 = fma(-0.5, t235, t16_f);
+    let t17_f = fma(-0.5, t218, fma(t155, t168, fma(-t156, t167, p.m6 * t157)));
+    let t244 = fma(-0.5, t237, fma(0.5, t236, fma(0.5, t219, t17_f)));
+    let t18_f = fma(-0.5, t222, fma(t154, t167, fma(-t155, t166, p.m6 * t159)));
+    let t245 = fma(-0.5, t241, fma(0.5, t240, fma(0.5, t223, t18_f)));
+    let t19_f = fma(0.5, t214, fma(0.5, t208, fma(0.5, t207, 0.5 * t206)));
+    let t20_f = fma(0.5, t227, fma(-0.5, t226, fma(-0.5, t215, t19_f)));
+    let t246 = fma(0.5, t233, fma(-0.5, t232, t20_f));
+    let t21_f = fma(0.5, t216, fma(0.5, t211, fma(0.5, t210, 0.5 * t209)));
+    let t22_f = fma(0.5, t229, fma(-0.5, t228, fma(-0.5, t217, t21_f)));
+    let t247 = fma(0.5, t235, fma(-0.5, t234, t22_f));
+    let t248 = fma(0.5, t237, fma(-0.5, t236, fma(-0.5, t218, 0.5 * t219)));
+    let t249 = fma(0.5, t241, fma(-0.5, t240, fma(-0.5, t222, 0.5 * t223)));
+    let t250 = p.m5 + p.m6;
+    let t251 = t126 + t166;
+    let t252 = t127 + t167;
+    let t253 = t128 + t168;
+    let t254 = t132 + t171;
+    let t255 = t133 + t172;
+    let t256 = t134 + t173;
+    let t257 = t135 + t174;
+    let t258 = t136 + t175;
+    let t259 = t141 + t182;
+    let t260 = t142 + t183;
+    let t261 = t143 + t184;
+    let t23_f = fma(-t109, t125, fma(t110, t122, fma(-t83, t121, t109 * t123)));
+    let t262 = fma(-t32, t143, fma(-t27, t142, t23_f)) + t189;
+    let t263 = fma(-2.0 * t27, t143, fma(2.0, t144, fma(-2.0 * t83, t122, 2.0 * t140)))
+        + t190;
+    let t24_f = fma(t113, t127, fma(t110, t133, fma(t83, t132, t109 * t131)));
+    let t264 = fma(-t112, t128, t24_f) + t191;
+    let t265 = fma(t83, t128, fma(-t110, t127, p.m5 * t111)) + t194;
+    let t266 = fma(t110, t126, fma(-t109, t128, p.m5 * t112)) + t195;
+    let t267 = fma(t109, t127, fma(-t83, t126, p.m5 * t113)) + t196;
+    let t268 = fma(-t108, t251, fma(t106, t253, fma(t26, t257, t23 * t254)));
+    let t269 = fma(-t26, t252, t106 * t250);
+    let t270 = fma(t26, t251, fma(-t23, t253, t107 * t250));
+    let t271 = fma(t23, t252, t108 * t250);
+    let t25_f = fma(-t110, t123, fma(t83, t124, fma(-t109, t122, t110 * t120)));
+    let t272 = t23 * (fma(-t24, t142, fma(-t32, t141, t25_f)) + t186);
+    let t273 = t26 * t262;
+    let t26_f = fma(-t110, t124, fma(t83, t125, fma(-t83, t120, t109 * t121)));
+    let t274 = t23 * (fma(-t24, t143, fma(-t27, t141, t26_f)) + t187);
+    let t275 = t26 * t263;
+    let t276 = t106 * t261;
+    let t277 = t108 * t259;
+    let t278 = t107 * t259;
+    let t279 = t106 * t260;
+    let t280 = t26 * t260;
+    let t281 = t23 * t260;
+    let t282 = t26 * t264;
+    let t27_f = fma(t112, t126, fma(t110, t136, fma(t83, t135, t109 * t133)));
+    let t283 = t23 * (fma(-t111, t127, t27_f) + t193);
+    let t28_f = fma(t111, t128, fma(t110, t135, fma(t83, t134, t109 * t132)));
+    let t284 = t23 * (fma(-t113, t126, t28_f) + t192);
+    let t285 = t108 * t265;
+    let t286 = t106 * t267;
+    let t287 = t106 * t266;
+    let t288 = t107 * t265;
+    let t289 = t26 * t266;
+    let t290 = t23 * t266;
+    let t29_f = fma(t117, t253, fma(t116, t257, fma(t115, t256, t114 * t254)));
+    let t30_f = fma(0.5, t273, fma(0.5, t272, fma(-t119, t251, t29_f)));
+    let t31_f = fma(0.5, t282, fma(-0.5, t277, fma(0.5, t276, t30_f)));
+    let t291 = fma(-0.5, t286, fma(0.5, t285, fma(-0.5, t283, t31_f)));
+    let t32_f = fma(t118, t251, fma(t116, t258, fma(t115, t257, t114 * t255)));
+    let t33_f = fma(0.5, t275, fma(0.5, t274, fma(-t117, t252, t32_f)));
+    let t34_f = fma(0.5, t284, fma(-0.5, t279, fma(0.5, t278, t33_f)));
+    let t292 = fma(-0.5, t288, fma(0.5, t287, t34_f));
+    let t35_f = fma(-0.5, t280, fma(t115, t253, fma(-t116, t252, t117 * t250)));
+    let t293 = fma(-0.5, t289, t35_f);
+    let t36_f = fma(0.5, t281, fma(t114, t252, fma(-t115, t251, t119 * t250)));
+    let t294 = fma(0.5, t290, t36_f);
+    let t37_f = fma(-0.5, t277, fma(0.5, t276, fma(0.5, t273, 0.5 * t272)));
+    let t38_f = fma(-0.5, t285, fma(0.5, t283, fma(-0.5, t282, t37_f)));
+    let t295 = fma(0.5, t286, t38_f);
+    let t39_f = fma(-0.5, t279, fma(0.5, t278, fma(0.5, t275, 0.5 * t274)));
+    let t296 = fma(0.5, t288, fma(-0.5, t287, fma(-0.5, t284, t39_f)));
+    let t297 = fma(-0.5, t280, 0.5 * t289);
+    let t298 = fma(-0.5, t290, 0.5 * t281);
+    let t299 = p.m4 + t250;
+    let t300 = t91 + t251;
+    let t301 = t92 + t252;
+    let t302 = t93 + t253;
+    let t303 = t97 + t254;
+    let t304 = t98 + t255;
+    let t305 = fma(-t18, t92, p.i4yy + t96) + t256;
+    let t306 = -t27 * t92 + t257;
+    let t307 = fma(p.m4, t100, t259);
+    let t308 = t103 + t260;
+    let t309 = t104 + t261;
+    let t310 = fma(-2.0 * t18, t103, 2.0 * t105)
+        + (fma(-2.0 * t32, t142, fma(2.0, t144, fma(-2.0, t140, 2.0 * t110 * t121)))
+            + t188);
+    let t311 = fma(-t18, t104, fma(-t27, t103, dq1 * t90)) + t262;
+    let t312 = fma(t85, t92, fma(dq1, t98, t83 * t97)) + t264;
+    let t313 = fma(t83, t93, fma(-dq1, t92, p.m4 * t84)) + t265;
+    let t314 = fma(dq1, t91, t266);
+    let t315 = fma(-t83, t91, p.m4 * t85) + t267;
+    let t316 = fma(-t24, t300, fma(t82, t302, t305));
+    let t317 = fma(t82, t299, t302);
+    let t318 = fma(t24, t299, -t300);
+    let t319 = t82 * t309;
+    let t320 = t24 * t307;
+    let t321 = t82 * t308;
+    let t322 = t24 * t313;
+    let t323 = t82 * t315;
+    let t324 = t82 * t314;
+    let t40_f = fma(-t89, t300, fma(t87, t302, fma(t44, t303, 0.5 * t310)));
+    let t41_f = fma(0.5, t322, fma(-0.5, t320, fma(0.5, t319, t40_f)));
+    let t325 = fma(-0.5, t323, t41_f);
+    let t42_f = fma(t88, t300, fma(t44, t304, fma(-0.5, t312, 0.5 * t311)));
+    let t326 = fma(0.5, t324, fma(-0.5, t321, fma(-t87, t301, t42_f)));
+    let t43_f = fma(-0.5, t322, fma(-0.5, t320, fma(0.5, t319, 0.5 * t310)));
+    let t327 = fma(0.5, t323, t43_f);
+    let t328 = fma(-0.5, t324, fma(-0.5, t321, fma(0.5, t312, 0.5 * t311)));
+    let t329 = fma(-0.5, t315, 0.5 * t309);
+    let t330 = fma(-0.5, t307, 0.5 * t313);
+    let t331 = p.m3 + t299;
+    let t332 = t68 + t300;
+    let t333 = t69 + t301;
+    let t334 = t70 + t302;
+    let t335 = t73 + t303;
+    let t336 = t74 + t304;
+    let t337 = fma(-t18, t69, p.i3yy + t72) + t305;
+    let t338 = -t66 * t69 + t306;
+    let t339 = fma(p.m3, t76, t307);
+    let t340 = t80 + t309;
+    let t341 = fma(-2.0 * t18, t79, 2.0 * t81) + t310;
+    let t342 = fma(-t18, t80, fma(-t66, t79, dq1 * t67)) + t311;
+    let t343 = fma(t61, t69, fma(dq1, t74, t59 * t73)) + t312;
+    let t344 = fma(t59, t70, fma(-dq1, t69, p.m3 * t60)) + t313;
+    let t345 = fma(-t59, t68, p.m3 * t61) + t315;
+    let t346 = fma(-t17, t332, fma(t58, t334, t337));
+    let t347 = fma(t58, t331, t334);
+    let t348 = fma(t17, t331, -t332);
+    let t349 = t58 * t340;
+    let t350 = t17 * t339;
+    let t351 = t58 * (t79 + t308);
+    let t352 = t17 * t344;
+    let t353 = t58 * t345;
+    let t354 = t58 * fma(dq1, t68, t314);
+    let t44_f = fma(-t64, t332, fma(t62, t334, fma(t44, t335, 0.5 * t341)));
+    let t45_f = fma(0.5, t352, fma(-0.5, t350, fma(0.5, t349, t44_f)));
+    let t355 = fma(-0.5, t353, t45_f);
+    let t46_f = fma(t63, t332, fma(t44, t336, fma(-0.5, t343, 0.5 * t342)));
+    let t356 = fma(0.5, t354, fma(-0.5, t351, fma(-t62, t333, t46_f)));
+    let t47_f = fma(-0.5, t352, fma(-0.5, t350, fma(0.5, t349, 0.5 * t341)));
+    let t357 = fma(0.5, t353, t47_f);
+    let t358 = fma(-0.5, t354, fma(-0.5, t351, fma(0.5, t343, 0.5 * t342)));
+    let t359 = fma(-p.o2y, t56, fma(-t46, t55, dq1 * t47)) + t342;
+    let t360 = fma(dq1, t52, dq2 * t51) + t343;
+    let t361 = fma(t44, t52 + t336, fma(-0.5, t360, 0.5 * t359));
+    let t362 = fma(0.5, t360, 0.5 * t359);
+    let t363 = p.i1zz
+        + (fma(-t46, p.m2 * t46, fma(p.i2zz * t10, t10, p.i2xx * t12 * t12) + t50)
+            + (fma(-t66, t70, fma(p.i3zz * t20, t20, p.i3xx * t19 * t19) + t72)
+                + (fma(-t27, t93, fma(p.i4zz * t26, t26, p.i4xx * t25 * t25) + t96)
+                    + t258)));
+    let t364 = 0.5
+        * (fma(-2.0 * t46, t56, fma(-2.0 * dq2, t47, 2.0 * t57))
+            + (fma(-2.0 * t66, t80, fma(-2.0 * t59, t67, 2.0 * t81))
+                + (fma(-2.0 * t27, t104, fma(-2.0 * t83, t90, 2.0 * t105)) + t263)));
+    let t365 = fma(0.5, fma(-2.0 * p.o2y, t55, 2.0 * t57) + t341, t44 * (t51 + t335));
+    let t366 = t44 * fma(t17, t333, t335);
+    let t367 = t357 + t366;
+    let t48_f = fma(
         t58,
-        fma(-2.0 * t4 * t6 * t9 * t9, t58, t5 * t195),
+        fma(-0.5, t345, 0.5 * t340),
+        fma(t64, t348, fma(t62, t347, t357 + t366)),
     );
-    let t197 = fma(
-        2.0 * t5 * t6 * t8 * t8,
-        t63,
-        fma(-2.0 * t5 * t6 * t9 * t9, t63, t4 * t195),
+    let t368 = fma(t17, fma(-0.5, t339, 0.5 * t344), t48_f);
+    let t369 = fma(
+        t17,
+        fma(t44, t301, fma(-0.5, t313, fma(-0.5, t307, t89 * t299))),
+        fma(t58, fma(t87, t299, fma(0.5, t315, 0.5 * t309)), t325),
     );
-    let t198 = fma(-2.0, t193, 2.0 * t192);
-    let t199 = t7 * t7 * t198;
-    let t200 = fma(-4.0, t192, 4.0 * t193) + t199;
-    let t201 = fma(
-        2.0 * t4 * t6 * t8 * t8,
-        t63,
-        fma(-2.0 * t4 * t6 * t9 * t9, t63, t5 * t200),
+    let t370 = fma(t17, t294, fma(t58, t293, t291));
+    let t371 = fma(t17, t245, fma(t58, t244, t242));
+    let t372 = t44 * fma(t24, t301, t303);
+    let t373 = t327 + t372;
+    let t49_f = fma(t58, t329, fma(t64, t318, fma(t62, t317, t327 + t372)));
+    let t374 = fma(t17, t330, t49_f);
+    let t50_f = fma(t82, t329, fma(t89, t318, fma(t87, t317, t327 + t372)));
+    let t375 = fma(t24, t330, t50_f);
+    let t376 = fma(t24, t294, fma(t82, t293, t291));
+    let t377 = fma(t24, t245, fma(t82, t244, t242));
+    let t378 = t44
+        * fma(-t107, t253, fma(t108, t252, fma(t26, t255, t23 * (t131 + t170))));
+    let t379 = t295 + t378;
+    let t51_f = fma(t64, t271, fma(t63, t270, fma(t62, t269, t295 + t378)));
+    let t380 = fma(t17, t298, fma(t58, t297, t51_f));
+    let t52_f = fma(t89, t271, fma(t88, t270, fma(t87, t269, t295 + t378)));
+    let t381 = fma(t24, t298, fma(t82, t297, t52_f));
+    let t53_f = fma(t159, t167, fma(t156, t172, fma(t155, t171, t154 * t170)));
+    let t54_f = fma(0.5, t204, fma(0.5, t203, fma(-t158, t168, t53_f)));
+    let t55_f = fma(-0.5, t213, fma(0.5, t212, fma(0.5, t205, t54_f)));
+    let t56_f = fma(0.5, t230, fma(-0.5, t225, fma(0.5, t224, t55_f)));
+    let t57_f = fma(-0.5, t220, fma(t156, t166, fma(-t154, t168, p.m6 * t158)));
+    let t58_f = fma(
+        t107,
+        fma(-0.5, t239, fma(0.5, t238, fma(0.5, t221, t57_f))),
+        fma(t106, t244, fma(t26, t243, t23 * fma(-0.5, t231, t56_f))),
     );
-    let t202 = fma(-t6 * t9 * t9, t58, t6 * t8 * t8 * t58);
-    let t203 = fma(2.0 * t5, t196, fma(-4.0, t192, 4.0 * t193) + t199);
-    let t204 = t1
-        * fma(
-            2.0 * t0,
-            fma(t6 * t8 * t8, t101, fma(-t6 * t9 * t9, t101, t4 * t5 * t200)),
-            fma(
-                t1,
-                t203,
-                2.0 * t3
-                    * fma(
-                        t1,
-                        fma(2.0 * t2, t202, t3 * t195),
-                        fma(
-                            t0,
-                            fma(2.0 * t3, t202, t2 * t200),
-                            t5
-                                * fma(
-                                    2.0 * t1,
-                                    fma(t2, t197, t3 * t201),
-                                    t0 * fma(2.0 * t3, t197, 2.0 * t2 * t196),
-                                ),
-                        ),
-                    ),
-            ),
-        );
-    let t205 = t3
-        * fma(
-            2.0 * t2,
-            fma(
-                t5,
-                fma(
-                    2.0 * t5 * t6 * t8 * t8,
-                    t58,
-                    fma(-2.0 * t5 * t6 * t9 * t9, t58, t4 * t200),
-                ),
-                fma(-t6 * t9 * t9, t63, t6 * t8 * t8 * t63),
-            ),
-            t3 * t203,
-        );
-    let t206 = t5 * t201;
-    let t207 = t1 * t135;
-    let t208 = t1 * fma(t2, t128, -t131);
-    let t209 = t0 * fma(-t3, t134, t124);
-    let t210 = fma(t7, t125 - t132, t127);
-    let t211 = t1 * fma(t3, fma(t7, fma(t4 * t6, t68, -t119), -t122), t2 * t210);
-    let t212 = t0
-        * fma(
-            t2,
-            fma(-p.o6z * p.m6 * t5, t22, t7 * fma(-t5 * t8 * t9, t63, t118)),
-            t3 * t210,
-        );
-    let t213 = fma(-t4 * t7 * t7, t50, t6 * t120);
-    let t214 = t1 * fma(t3, fma(-t5 * t7 * t7, t68, t6 * t126), t2 * t213);
-    let t215 = t0 * fma(t2, fma(-t5 * t7 * t7, t50, t6 * t133), t3 * t213);
-    let t216 = fma(t5 * t8 * t8, t58, fma(-t5 * t9 * t9, t58, t4 * t6 * t194));
-    let t217 = t1
-        * fma(
-            t3 * t7,
-            fma(t4 * t8 * t8, t58, fma(-t4 * t9 * t9, t58, t5 * t6 * t198)),
-            t2 * t7 * t216,
-        );
-    let t218 = t0
-        * fma(
-            t2 * t7,
-            fma(t4 * t8 * t8, t63, fma(-t4 * t9 * t9, t63, t5 * t6 * t194)),
-            t3 * t7 * t216,
-        );
-    let t219 = t0 * t137;
-    let t220 = t0 * t144;
-    let t221 = t220 - t21;
-    let t222 = p.i6zz * t221;
-    let t223 = t7
-        * fma(t8 * t9, fma(p.i6xx, t20 - t19, t222), t6 * fma(-t1, t140, t0 * t142));
-    let t224 = p.o6z * p.m6 * fma(-t1, t150, t0 * t153);
-    let t225 = t0 * fma(-t3 * t5, t50, t141);
-    let t226 = t19 + t220;
-    let t227 = p.i6zz * t226;
-    let t228 = t8 * t9 * fma(p.i6xx, t164, t227);
-    let t229 = t7 * fma(t6, fma(t1, fma(t2 * t5, t68, -t139), t225), t228);
-    let t230 = t1 * fma(t2 * t4, t121, -t149);
-    let t231 = p.o6z * p.m6 * fma(t0, fma(-t3 * t4, t22, t151), t230);
-    let t232 = t6 * t148;
-    let t233 = t7 * t7 * t143;
-    let t234 = t7
-        * fma(
-            t8 * t8,
-            t147,
-            fma(
-                -t9 * t9,
-                t147,
-                t6
-                    * fma(
-                        t1,
-                        fma(t3 * t5, t198, t2 * t4 * t194),
-                        t0 * fma(t3 * t4, t194, t2 * t5 * t194),
-                    ),
-            ),
-        );
-    let t235 = t1 * t37;
-    let t236 = t0 * t156;
-    let t237 = t1 * t160;
-    let t238 = t0 * t162;
-    let t239 = t9 * fma(p.i6zz, t238 - t237, p.i6xx * (t236 - t235));
-    let t240 = p.i5zz * t221;
-    let t241 = t9
-        * fma(
-            p.i6zz,
-            fma(t1, t35 - t159, t0 * (t161 - t155)),
-            p.i6xx * fma(t1, t157 - t36, t0 * (t39 - t38)),
-        );
-    let t242 = p.i5zz * t226;
-    let t243 = t9 * fma(p.i6zz, t235 + t238, p.i6xx * (t236 + t237));
-    let t244 = t2 * t5 * t7 * t8;
-    let t245 = t3 * t4 * t7 * t8;
-    let t246 = t2 * t4 * t7 * t8;
-    let t247 = t3 * t5 * t7 * t8;
-    let t248 = t8 * t163;
-    let t249 = t26 - t27;
-    let t250 = t32 + t33;
-    let t251 = t9
-        * fma(
-            p.i6zz,
-            fma(t1, fma(t3, t249, t2 * t34), t0 * fma(t3, t34, t2 * t28)),
-            p.i6xx * fma(t1, fma(t2, t250, t3 * t28), t0 * fma(t3, t250, t2 * t249)),
-        );
-    let t252 = p.i6yy * t7 * (t18 - t17);
-    let t253 = p.i6yy * t7 * t145;
-    let t254 = p.i6yy * t6 * t164;
-    let t255 = p.o6z * p.m6 * t2 * t4;
-    let t256 = fma(-2.0, t255, -2.0 * t3 * t166);
-    let t257 = p.o3z * fma(-2.0, t255, 2.0 * p.o6z * p.m6 * t3 * t5);
-    let t258 = t7 * t9 * t9 * t58;
-    let t259 = t7 * t8 * t8 * t58;
-    let t260 = p.i6yy * t7;
-    let t261 = fma(0.5, t170, 0.5 * t169);
-    let t262 = fma(0.5, t174, fma(0.5, t173, fma(0.5, t172, t171))) - t175;
-    let t263 = fma(0.5, t184, fma(0.5, t183, fma(0.5, t182, 0.5 * t181)));
-    let t264 = fma(0.5, t191, fma(0.5, t190, 0.5 * t189));
-    let t265 = fma(0.5, t206, fma(0.5, t205, fma(0.5, t204, t192 - t193)));
-    let t0_f = fma(dq5, t264, fma(dq4, t263, fma(dq3, t262, dq2 * t261)));
-    let t266 = fma(dq6, t265, t0_f);
-    let t267 = fma(0.5, t219, fma(0.5, t209, fma(-0.5, t207, 0.5 * t208)));
-    let t268 = fma(0.5, t224, fma(0.5, t223, fma(0.5, t212, 0.5 * t211)));
-    let t1_f = fma(0.5, t239, fma(0.5, t222, fma(0.5, t215, 0.5 * t214)));
-    let t269 = fma(0.5, t240, t1_f);
-    let t270 = fma(0.5, t252, fma(0.5, t218, 0.5 * t217));
-    let t2_f = fma(
-        dq4,
-        t268,
-        fma(dq3, t267, fma(dq2, fma(t0, t130, -t207), dq1 * t261)),
+    let t382 = fma(t108, t245, t58_f);
+    let t383 = t44 * t197;
+    let t384 = t246 + t383;
+    let t59_f = fma(t64, t202, fma(t63, t201, fma(t62, t200, t246 + t383)));
+    let t385 = fma(t17, t249, fma(t58, t248, t59_f));
+    let t60_f = fma(t89, t202, fma(t88, t201, fma(t87, t200, t246 + t383)));
+    let t386 = fma(t24, t249, fma(t82, t248, t60_f));
+    let t61_f = fma(0.5, t212, fma(0.5, t205, fma(0.5, t204, 0.5 * t203)));
+    let t62_f = fma(0.5, t225, fma(-0.5, t224, fma(-0.5, t213, t61_f)));
+    let t63_f = fma(t117, t200, fma(t116, t199, fma(t115, t198, t114 * t197)));
+    let t64_f = fma(
+        t23,
+        fma(0.5, t231, fma(-0.5, t230, t62_f)),
+        fma(t119, t202, fma(t118, t201, t63_f)),
     );
-    let t271 = fma(dq6, t270, fma(dq5, t269, t2_f));
-    let t272 = fma(0.5, t231, fma(0.5, t229, fma(0.5, t212, 0.5 * t211)));
-    let t3_f = fma(0.5, t241, fma(0.5, t227, fma(0.5, t215, 0.5 * t214)));
-    let t273 = fma(0.5, t242, t3_f);
-    let t274 = fma(0.5, t253, fma(0.5, t218, 0.5 * t217));
-    let t4_f = fma(dq4, t272, fma(dq3, t208 + t209, fma(dq2, t267, dq1 * t262)));
-    let t275 = fma(dq6, t274, fma(dq5, t273, t4_f));
-    let t5_f = fma(0.5, t242, fma(-0.5, t233, fma(0.5, t232, 0.5 * t227)));
-    let t276 = fma(0.5, t243, t5_f);
-    let t277 = fma(0.5, t253, 0.5 * t234);
-    let t6_f = fma(
-        dq4,
-        fma(
-            p.o6z * p.m6,
-            fma(t0, fma(-t2 * t5, t22, t152), t230),
-            t7 * fma(t6, fma(t1, fma(t3 * t4, t68, -t138), t225), t228),
-        ),
-        fma(dq3, t272, fma(dq2, t268, dq1 * t263)),
+    let t65_f = fma(
+        t107,
+        fma(0.5, t239, fma(-0.5, t238, fma(-0.5, t220, 0.5 * t221))),
+        fma(t106, t248, fma(t26, t247, t64_f)),
     );
-    let t278 = fma(dq6, t277, fma(dq5, t276, t6_f));
-    let t279 = fma(0.5, t254, fma(0.5, t251, 0.5 * t248));
-    let t7_f = fma(dq4, t276, fma(dq3, t273, fma(dq2, t269, dq1 * t264)));
-    let t280 = fma(
-        dq6,
-        t279,
-        fma(
-            dq5 * t9,
-            fma(
-                p.i6zz,
-                fma(t1, t247 - t246, t0 * (-t244 - t245)),
-                p.i6xx * fma(t1, t246 - t247, t0 * (t244 + t245)),
-            ),
-            t7_f,
-        ),
-    );
-    let t8_f = fma(dq4, t277, fma(dq3, t274, fma(dq2, t270, dq1 * t265)));
-    let t281 = fma(dq5, t279, t8_f);
-    let t282 = fma(-0.5, t219, fma(0.5, t209, fma(0.5, t208, 0.5 * t207)));
-    let t283 = fma(-0.5, t224, fma(-0.5, t223, fma(0.5, t212, 0.5 * t211)));
-    let t9_f = fma(-0.5, t239, fma(-0.5, t222, fma(0.5, t215, 0.5 * t214)));
-    let t284 = fma(-0.5, t240, t9_f);
-    let t285 = fma(-0.5, t252, fma(0.5, t218, 0.5 * t217));
-    let t10_f = fma(
-        dq5,
-        t284,
-        fma(dq4, t283, fma(dq3, t282, dq1 * fma(-0.5, t170, -0.5 * t169))),
-    );
-    let t286 = fma(dq6, t285, t10_f);
-    let t287 = fma(0.5, t257, -t84);
-    let t288 = dq5 * t6 * t7 * t50;
-    let t289 = dq6 * t7 * t7 * t194;
-    let t290 = fma(0.5, t289, fma(dq4, t287, 0.5 * dq3 * p.o3z * t256) + t288);
-    let t291 = dq2 * p.o3z * t256;
-    let t292 = fma(p.o3z * p.o6z * p.m6, t16, -t84);
-    let t11_f = fma(0.5, t291, fma(dq1, t282, fma(0.5, t289, t288)));
-    let t293 = fma(
-        dq4,
-        t292,
-        fma(
-            dq3,
-            fma(
-                -p.o3z * p.o4z * t3,
-                t88,
-                p.o3z * fma(-p.m3 * p.c3z, t3, p.o6z * p.m6 * t16),
-            ),
-            t11_f,
-        ),
-    );
-    let t12_f = fma(dq2, t287, fma(dq1, t283, fma(0.5, t289, t288)));
-    let t294 = fma(
-        dq4 * p.o6z * p.m6,
-        fma(-p.o4z, t4, p.o3z * t16),
-        fma(dq3, t292, t12_f),
-    );
-    let t295 = dq2 * t6 * t7 * t50;
-    let t296 = dq3 * t6 * t7 * t50;
-    let t297 = dq4 * t6 * t7 * t50;
-    let t298 = dq5 * t6 * t8 * t9 * t58;
-    let t299 = fma(-0.5, t260, fma(-0.5, t258, 0.5 * t259));
-    let t300 = dq6 * t299;
-    let t301 = fma(dq1, t284, t295) + t296 + t297 + t298 + t300;
-    let t302 = dq2 * t7 * t7 * t194;
-    let t303 = dq3 * t7 * t7 * t194;
-    let t304 = dq4 * t7 * t7 * t194;
-    let t305 = dq5 * t299;
-    let t306 = fma(0.5, t304, fma(0.5, t303, fma(0.5, t302, dq1 * t285))) + t305;
-    let t307 = fma(-0.5, t209, fma(-0.5, t208, fma(-0.5, t207, 0.5 * t219)));
-    let t308 = fma(-0.5, t231, fma(-0.5, t229, fma(0.5, t212, 0.5 * t211)));
-    let t13_f = fma(-0.5, t241, fma(-0.5, t227, fma(0.5, t215, 0.5 * t214)));
-    let t309 = fma(-0.5, t242, t13_f);
-    let t310 = fma(-0.5, t253, fma(0.5, t218, 0.5 * t217));
-    let t14_f = fma(
-        dq5,
-        t309,
-        fma(
-            dq4,
-            t308,
-            fma(
-                dq2,
-                t307,
-                dq1 * fma(-0.5, t174, fma(-0.5, t173, fma(-0.5, t172, t175 - t171))),
-            ),
-        ),
-    );
-    let t311 = fma(dq6, t310, t14_f);
-    let t312 = dq4 * p.o4z * p.o6z * p.m6 * t4;
-    let t313 = fma(dq1, t307, fma(-0.5, t291, fma(0.5, t289, t288))) - t312;
-    let t314 = fma(0.5, t289, t288) - t312;
-    let t315 = dq2 * p.o4z * p.o6z * p.m6 * t4;
-    let t316 = dq3 * p.o4z * p.o6z * p.m6 * t4;
-    let t317 = fma(dq1, t308, fma(0.5, t289, t288) - t312) - t315 - t316;
-    let t318 = fma(dq1, t309, t295 + t296 + t297 + t298 + t300);
-    let t319 = fma(dq1, t310, fma(0.5, t304, fma(0.5, t303, 0.5 * t302)) + t305);
-    let t320 = fma(0.5, t224, fma(-0.5, t212, fma(-0.5, t211, 0.5 * t223)));
-    let t321 = fma(0.5, t231, fma(-0.5, t212, fma(-0.5, t211, 0.5 * t229)));
-    let t15_f = fma(-0.5, t242, fma(-0.5, t233, fma(-0.5, t227, 0.5 * t232)));
-    let t322 = fma(-0.5, t243, t15_f);
-    let t323 = fma(-0.5, t253, 0.5 * t234);
-    let t16_f = fma(
-        dq5,
-        t322,
-        fma(
-            dq3,
-            t321,
-            fma(
-                dq2,
-                t320,
-                dq1 * fma(-0.5, t184, fma(-0.5, t183, fma(-0.5, t182, -0.5 * t181))),
-            ),
-        ),
-    );
-    let t324 = fma(dq6, t323, t16_f);
-    let t325 = fma(
-        dq2,
-        fma(-0.5, t257, t84),
-        fma(dq1, t320, fma(0.5, t289, t288) + t316),
-    );
-    let t326 = fma(dq1, t321, fma(0.5, t289, t288) + t315 + t316);
-    let t327 = fma(0.5, t289, t288);
-    let t328 = fma(dq1, t322, t295 + t296 + t297 + t298 + t300);
-    let t329 = fma(dq1, t323, fma(0.5, t304, fma(0.5, t303, 0.5 * t302)) + t305);
-    let t17_f = fma(0.5, t239, fma(-0.5, t215, fma(-0.5, t214, 0.5 * t222)));
-    let t330 = fma(0.5, t240, t17_f);
-    let t18_f = fma(0.5, t241, fma(-0.5, t215, fma(-0.5, t214, 0.5 * t227)));
-    let t331 = fma(0.5, t242, t18_f);
-    let t19_f = fma(0.5, t242, fma(0.5, t233, fma(-0.5, t232, 0.5 * t227)));
-    let t332 = fma(0.5, t243, t19_f);
-    let t333 = fma(-0.5, t254, fma(0.5, t251, 0.5 * t248));
-    let t20_f = fma(
-        dq4,
-        t332,
-        fma(
-            dq3,
-            t331,
-            fma(dq2, t330, dq1 * fma(-0.5, t191, fma(-0.5, t190, -0.5 * t189))),
-        ),
-    );
-    let t334 = fma(dq6, t333, t20_f);
-    let t335 = fma(0.5, t260, fma(-0.5, t258, 0.5 * t259));
-    let t336 = dq6 * t335;
-    let t337 = fma(dq1, t330, -t295) - t296 - t297 + t336;
-    let t338 = fma(dq1, t331, t336 - t295 - t296 - t297);
-    let t339 = fma(dq1, t332, t336 - t295 - t296 - t297);
-    let t340 = t192 - t193;
-    let t21_f = fma(dq4, t335, fma(dq3, t335, fma(dq2, t335, dq1 * t333)));
-    let t341 = fma(dq5, t340, t21_f);
-    let t342 = fma(-0.5, t218, fma(-0.5, t217, 0.5 * t252));
-    let t343 = fma(-0.5, t218, fma(-0.5, t217, 0.5 * t253));
-    let t344 = fma(-0.5, t234, 0.5 * t253);
-    let t345 = fma(-0.5, t251, fma(-0.5, t248, 0.5 * t254));
-    let t22_f = fma(
-        dq4,
-        t344,
-        fma(
-            dq3,
-            t343,
-            fma(
-                dq2,
-                t342,
-                dq1 * fma(-0.5, t206, fma(-0.5, t205, fma(-0.5, t204, t193 - t192))),
-            ),
-        ),
-    );
-    let t346 = fma(dq5, t345, t22_f);
-    let t347 = fma(-0.5, t260, fma(-0.5, t259, 0.5 * t258));
-    let t348 = dq5 * t347;
-    let t349 = fma(-0.5, t304, fma(-0.5, t303, fma(-0.5, t302, dq1 * t342))) + t348;
-    let t23_f = fma(-0.5, t304, fma(-0.5, t303, fma(-0.5, t302, t348)));
-    let t350 = fma(dq1, t343, t23_f);
-    let t24_f = fma(-0.5, t304, fma(-0.5, t303, fma(-0.5, t302, t348)));
-    let t351 = fma(dq1, t344, t24_f);
-    let t25_f = fma(dq4, t347, fma(dq3, t347, fma(dq2, t347, dq1 * t345)));
-    let t352 = fma(dq5, t193 - t192, t25_f);
-    let t26_f = fma(
-        t5,
-        t110,
-        fma(
-            t3,
-            t109,
-            fma(
-                t1,
-                t103,
-                p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t40 + t42 + t45 + t90,
-            ),
-        ),
-    );
-    let t27_f = fma(
-        p.o3y,
-        fma(2.0, t114, t112),
-        fma(
-            p.o3z,
-            fma(2.0 * t2, t116, t115),
-            fma(
-                p.o2y,
-                fma(
-                    2.0,
-                    t114,
-                    fma(2.0, t112, p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6)),
-                ),
-                t26_f,
-            ),
-        ),
-    );
-    let t353 = fma(p.o5y * p.o5y, t113, t27_f) + t117;
-    let t354 = 1.0 / t353;
-    let t355 = fma(t1, t130, t136) * t354;
-    let t356 = fma(t1, t137, t136) * t354;
-    let t357 = fma(p.o6z * p.m6, fma(t1, t153, t0 * t150), t7 * t148) * t354;
-    let t358 = fma(p.i5zz, t145, fma(t9, t163, t146)) * t354;
-    let t359 = p.i6yy * t7 * t164 * t354;
-    let t360 = fma(
-        -t353 * t355,
-        t355,
-        fma(
-            p.o3z,
-            fma(-2.0 * p.o6z * p.m6 * t3, t4, fma(2.0 * t2, t166, t115)),
-            p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t40 + t42 + t46 + t51,
-        ) + t167,
-    );
-    let t361 = 1.0 / t360;
-    let t362 = t361
-        * fma(
-            -t353 * t355,
-            t356,
-            fma(
-                p.o3z,
-                fma(p.m3 * p.c3z, t2, p.o6z * p.m6 * t12),
-                fma(
-                    p.o4z,
-                    fma(p.o3z * t2, t88, fma(-2.0, t165, t89)),
-                    p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51,
-                ),
-            ),
-        );
-    let t363 = t361
-        * fma(
-            -t353 * t355,
-            t357,
-            fma(
-                p.o6z * p.m6,
-                fma(p.o3z, t12, p.o6z - t43),
-                p.i4yy + p.i5yy + p.i6yy + t51,
-            ),
-        );
-    let t364 = t361 * fma(-t353 * t355, t358, t168);
-    let t365 = t361 * fma(-t353 * t355, t359, t44);
-    let t366 = fma(
-        -t360 * t362,
-        t362,
-        fma(
-            -t353 * t356,
-            t356,
-            p.i3yy + p.i4yy + p.i5yy + p.i6yy + t42 + t46 + t51 + t167,
-        ),
-    );
-    let t367 = 1.0 / t366;
-    let t368 = t367
-        * fma(
-            -t360 * t362,
-            t363,
-            fma(
-                -t353 * t356,
-                t357,
-                fma(p.o6z * p.m6, p.o6z - t43, p.i4yy + p.i5yy + p.i6yy + t51),
-            ),
-        );
-    let t369 = t367 * fma(-t360 * t362, t364, fma(-t353 * t356, t358, t168));
-    let t370 = t367 * fma(-t360 * t362, t365, fma(-t353 * t356, t359, t44));
-    let t371 = fma(
-        -t366 * t368,
-        t368,
-        fma(
-            -t360 * t363,
-            t363,
-            fma(-t353 * t357, t357, p.i4yy + p.i5yy + p.i6yy + t46 + t51),
-        ),
-    );
-    let t372 = 1.0 / t371;
-    let t373 = t372
-        * fma(
-            -t366 * t368,
-            t369,
-            fma(-t360 * t363, t364, fma(-t353 * t357, t358, t168)),
-        );
-    let t374 = t372
-        * fma(-t366 * t368, t370, fma(-t360 * t363, t365, fma(-t353 * t357, t359, t44)));
-    let t28_f = fma(
-        -t366 * t369,
-        t369,
-        fma(-t360 * t364, t364, fma(-t353 * t358, t358, p.i5zz + t45 + t117)),
-    );
-    let t375 = fma(-t371 * t373, t373, t28_f);
-    let t376 = 1.0 / t375;
-    let t377 = t376
-        * fma(
-            -t371 * t373,
-            t374,
-            fma(-t366 * t369, t370, fma(-t360 * t364, t365, -t353 * t358 * t359)),
-        );
-    let t29_f = fma(
-        -t366 * t370,
-        t370,
-        fma(-t360 * t365, t365, fma(-t353 * t359, t359, p.i6yy)),
-    );
-    let t378 = 1.0 / fma(-t375 * t377, t377, fma(-t371 * t374, t374, t29_f));
-    let t379 = 1.0 / p.r_weight[0];
-    let t380 = 1.0 / p.r_weight[1];
-    let t381 = 1.0 / p.r_weight[2];
-    let t382 = 1.0 / p.r_weight[3];
-    let t383 = 1.0 / p.r_weight[4];
-    let t384 = 1.0 / p.r_weight[5];
-    let t385 = fma(-s1_7, t355, s1_8);
-    let t386 = fma(-t362, t385, fma(-s1_7, t356, s1_9));
-    let t387 = fma(-t368, t386, fma(-t363, t385, fma(-s1_7, t357, s1_10)));
-    let t30_f = fma(-t369, t386, fma(-t364, t385, fma(-s1_7, t358, s1_11)));
-    let t388 = fma(-t373, t387, t30_f);
-    let t31_f = fma(-t370, t386, fma(-t365, t385, fma(-s1_7, t359, s1_12)));
-    let t389 = t378 * fma(-t377, t388, fma(-t374, t387, t31_f));
-    let t390 = fma(-t377, t389, t376 * t388);
-    let t391 = fma(-t374, t389, fma(-t373, t390, t372 * t387));
-    let t392 = fma(-t370, t389, fma(-t369, t390, fma(-t368, t391, t367 * t386)));
-    let t32_f = fma(-t364, t390, fma(-t363, t391, fma(-t362, t392, t361 * t385)));
-    let t393 = fma(-t365, t389, t32_f);
-    let t33_f = fma(-t357, t391, fma(-t356, t392, fma(-t355, t393, s1_7 * t354)));
-    let t394 = fma(-t359, t389, fma(-t358, t390, t33_f));
-    let t395 = fma(-s2_7, t355, s2_8);
-    let t396 = fma(-t362, t395, fma(-s2_7, t356, s2_9));
-    let t397 = fma(-t368, t396, fma(-t363, t395, fma(-s2_7, t357, s2_10)));
-    let t34_f = fma(-t369, t396, fma(-t364, t395, fma(-s2_7, t358, s2_11)));
-    let t398 = fma(-t373, t397, t34_f);
-    let t35_f = fma(-t370, t396, fma(-t365, t395, fma(-s2_7, t359, s2_12)));
-    let t399 = t378 * fma(-t377, t398, fma(-t374, t397, t35_f));
-    let t400 = fma(-t377, t399, t376 * t398);
-    let t401 = fma(-t374, t399, fma(-t373, t400, t372 * t397));
-    let t402 = fma(-t370, t399, fma(-t369, t400, fma(-t368, t401, t367 * t396)));
-    let t36_f = fma(-t364, t400, fma(-t363, t401, fma(-t362, t402, t361 * t395)));
-    let t403 = fma(-t365, t399, t36_f);
-    let t37_f = fma(-t357, t401, fma(-t356, t402, fma(-t355, t403, s2_7 * t354)));
-    let t404 = fma(-t359, t399, fma(-t358, t400, t37_f));
-    let t405 = fma(-s3_7, t355, s3_8);
-    let t406 = fma(-t362, t405, fma(-s3_7, t356, s3_9));
-    let t407 = fma(-t368, t406, fma(-t363, t405, fma(-s3_7, t357, s3_10)));
-    let t38_f = fma(-t369, t406, fma(-t364, t405, fma(-s3_7, t358, s3_11)));
-    let t408 = fma(-t373, t407, t38_f);
-    let t39_f = fma(-t370, t406, fma(-t365, t405, fma(-s3_7, t359, s3_12)));
-    let t409 = t378 * fma(-t377, t408, fma(-t374, t407, t39_f));
-    let t410 = fma(-t377, t409, t376 * t408);
-    let t411 = fma(-t374, t409, fma(-t373, t410, t372 * t407));
-    let t412 = fma(-t370, t409, fma(-t369, t410, fma(-t368, t411, t367 * t406)));
-    let t40_f = fma(-t364, t410, fma(-t363, t411, fma(-t362, t412, t361 * t405)));
-    let t413 = fma(-t365, t409, t40_f);
-    let t41_f = fma(-t357, t411, fma(-t356, t412, fma(-t355, t413, s3_7 * t354)));
-    let t414 = fma(-t359, t409, fma(-t358, t410, t41_f));
-    let t415 = fma(-s4_7, t355, s4_8);
-    let t416 = fma(-t362, t415, fma(-s4_7, t356, s4_9));
-    let t417 = fma(-t368, t416, fma(-t363, t415, fma(-s4_7, t357, s4_10)));
-    let t42_f = fma(-t369, t416, fma(-t364, t415, fma(-s4_7, t358, s4_11)));
-    let t418 = fma(-t373, t417, t42_f);
-    let t43_f = fma(-t370, t416, fma(-t365, t415, fma(-s4_7, t359, s4_12)));
-    let t419 = t378 * fma(-t377, t418, fma(-t374, t417, t43_f));
-    let t420 = fma(-t377, t419, t376 * t418);
-    let t421 = fma(-t374, t419, fma(-t373, t420, t372 * t417));
-    let t422 = fma(-t370, t419, fma(-t369, t420, fma(-t368, t421, t367 * t416)));
-    let t44_f = fma(-t364, t420, fma(-t363, t421, fma(-t362, t422, t361 * t415)));
-    let t423 = fma(-t365, t419, t44_f);
-    let t45_f = fma(-t357, t421, fma(-t356, t422, fma(-t355, t423, s4_7 * t354)));
-    let t424 = fma(-t359, t419, fma(-t358, t420, t45_f));
-    let t425 = fma(-s5_7, t355, s5_8);
-    let t426 = fma(-t362, t425, fma(-s5_7, t356, s5_9));
-    let t427 = fma(-t368, t426, fma(-t363, t425, fma(-s5_7, t357, s5_10)));
-    let t46_f = fma(-t369, t426, fma(-t364, t425, fma(-s5_7, t358, s5_11)));
-    let t428 = fma(-t373, t427, t46_f);
-    let t47_f = fma(-t370, t426, fma(-t365, t425, fma(-s5_7, t359, s5_12)));
-    let t429 = t378 * fma(-t377, t428, fma(-t374, t427, t47_f));
-    let t430 = fma(-t377, t429, t376 * t428);
-    let t431 = fma(-t374, t429, fma(-t373, t430, t372 * t427));
-    let t432 = fma(-t370, t429, fma(-t369, t430, fma(-t368, t431, t367 * t426)));
-    let t48_f = fma(-t364, t430, fma(-t363, t431, fma(-t362, t432, t361 * t425)));
-    let t433 = fma(-t365, t429, t48_f);
-    let t49_f = fma(-t357, t431, fma(-t356, t432, fma(-t355, t433, s5_7 * t354)));
-    let t434 = fma(-t359, t429, fma(-t358, t430, t49_f));
-    let t435 = fma(-s6_7, t355, s6_8);
-    let t436 = fma(-t362, t435, fma(-s6_7, t356, s6_9));
-    let t437 = fma(-t368, t436, fma(-t363, t435, fma(-s6_7, t357, s6_10)));
-    let t50_f = fma(-t369, t436, fma(-t364, t435, fma(-s6_7, t358, s6_11)));
-    let t438 = fma(-t373, t437, t50_f);
-    let t51_f = fma(-t370, t436, fma(-t365, t435, fma(-s6_7, t359, s6_12)));
-    let t439 = t378 * fma(-t377, t438, fma(-t374, t437, t51_f));
-    let t440 = fma(-t377, t439, t376 * t438);
-    let t441 = fma(-t374, t439, fma(-t373, t440, t372 * t437));
-    let t442 = fma(-t370, t439, fma(-t369, t440, fma(-t368, t441, t367 * t436)));
-    let t52_f = fma(-t364, t440, fma(-t363, t441, fma(-t362, t442, t361 * t435)));
-    let t443 = fma(-t365, t439, t52_f);
-    let t53_f = fma(-t357, t441, fma(-t356, t442, fma(-t355, t443, s6_7 * t354)));
-    let t444 = fma(-t359, t439, fma(-t358, t440, t53_f));
-    let t445 = fma(-s7_7, t355, s7_8);
-    let t446 = fma(-t362, t445, fma(-s7_7, t356, s7_9));
-    let t447 = fma(-t368, t446, fma(-t363, t445, fma(-s7_7, t357, s7_10)));
-    let t54_f = fma(-t369, t446, fma(-t364, t445, fma(-s7_7, t358, s7_11)));
-    let t448 = fma(-t373, t447, t54_f);
-    let t55_f = fma(-t370, t446, fma(-t365, t445, fma(-s7_7, t359, s7_12)));
-    let t449 = t378 * fma(-t377, t448, fma(-t374, t447, t55_f));
-    let t450 = fma(-t377, t449, t376 * t448);
-    let t451 = fma(-t374, t449, fma(-t373, t450, t372 * t447));
-    let t452 = fma(-t370, t449, fma(-t369, t450, fma(-t368, t451, t367 * t446)));
-    let t56_f = fma(-t364, t450, fma(-t363, t451, fma(-t362, t452, t361 * t445)));
-    let t453 = fma(-t365, t449, t56_f);
-    let t57_f = fma(-t357, t451, fma(-t356, t452, fma(-t355, t453, s7_7 * t354)));
-    let t454 = fma(-t359, t449, fma(-t358, t450, t57_f));
-    let t455 = fma(-s7_8, t355, s8_8);
-    let t456 = fma(-t362, t455, fma(-s7_8, t356, s8_9));
-    let t457 = fma(-t368, t456, fma(-t363, t455, fma(-s7_8, t357, s8_10)));
-    let t58_f = fma(-t369, t456, fma(-t364, t455, fma(-s7_8, t358, s8_11)));
-    let t458 = fma(-t373, t457, t58_f);
-    let t59_f = fma(-t370, t456, fma(-t365, t455, fma(-s7_8, t359, s8_12)));
-    let t459 = t378 * fma(-t377, t458, fma(-t374, t457, t59_f));
-    let t460 = fma(-t377, t459, t376 * t458);
-    let t461 = fma(-t374, t459, fma(-t373, t460, t372 * t457));
-    let t462 = fma(-t370, t459, fma(-t369, t460, fma(-t368, t461, t367 * t456)));
-    let t60_f = fma(-t364, t460, fma(-t363, t461, fma(-t362, t462, t361 * t455)));
-    let t463 = fma(-t365, t459, t60_f);
-    let t61_f = fma(-t357, t461, fma(-t356, t462, fma(-t355, t463, s7_8 * t354)));
-    let t464 = fma(-t359, t459, fma(-t358, t460, t61_f));
-    let t465 = fma(-s7_9, t355, s8_9);
-    let t466 = fma(-t362, t465, fma(-s7_9, t356, s9_9));
-    let t467 = fma(-t368, t466, fma(-t363, t465, fma(-s7_9, t357, s9_10)));
-    let t62_f = fma(-t369, t466, fma(-t364, t465, fma(-s7_9, t358, s9_11)));
-    let t468 = fma(-t373, t467, t62_f);
-    let t63_f = fma(-t370, t466, fma(-t365, t465, fma(-s7_9, t359, s9_12)));
-    let t469 = t378 * fma(-t377, t468, fma(-t374, t467, t63_f));
-    let t470 = fma(-t377, t469, t376 * t468);
-    let t471 = fma(-t374, t469, fma(-t373, t470, t372 * t467));
-    let t472 = fma(-t370, t469, fma(-t369, t470, fma(-t368, t471, t367 * t466)));
-    let t64_f = fma(-t364, t470, fma(-t363, t471, fma(-t362, t472, t361 * t465)));
-    let t473 = fma(-t365, t469, t64_f);
-    let t65_f = fma(-t357, t471, fma(-t356, t472, fma(-t355, t473, s7_9 * t354)));
-    let t474 = fma(-t359, t469, fma(-t358, t470, t65_f));
-    let t475 = fma(-s7_10, t355, s8_10);
-    let t476 = fma(-t362, t475, fma(-s7_10, t356, s9_10));
-    let t477 = fma(-t368, t476, fma(-t363, t475, fma(-s7_10, t357, s10_10)));
-    let t66_f = fma(-t369, t476, fma(-t364, t475, fma(-s7_10, t358, s10_11)));
-    let t478 = fma(-t373, t477, t66_f);
-    let t67_f = fma(-t370, t476, fma(-t365, t475, fma(-s7_10, t359, s10_12)));
-    let t479 = t378 * fma(-t377, t478, fma(-t374, t477, t67_f));
-    let t480 = fma(-t377, t479, t376 * t478);
-    let t481 = fma(-t374, t479, fma(-t373, t480, t372 * t477));
-    let t482 = fma(-t370, t479, fma(-t369, t480, fma(-t368, t481, t367 * t476)));
-    let t68_f = fma(-t364, t480, fma(-t363, t481, fma(-t362, t482, t361 * t475)));
-    let t483 = fma(-t365, t479, t68_f);
-    let t69_f = fma(-t357, t481, fma(-t356, t482, fma(-t355, t483, s7_10 * t354)));
-    let t484 = fma(-t359, t479, fma(-t358, t480, t69_f));
-    let t485 = fma(-s7_11, t355, s8_11);
-    let t486 = fma(-t362, t485, fma(-s7_11, t356, s9_11));
-    let t487 = fma(-t368, t486, fma(-t363, t485, fma(-s7_11, t357, s10_11)));
-    let t70_f = fma(-t369, t486, fma(-t364, t485, fma(-s7_11, t358, s11_11)));
-    let t488 = fma(-t373, t487, t70_f);
-    let t71_f = fma(-t370, t486, fma(-t365, t485, fma(-s7_11, t359, s11_12)));
-    let t489 = t378 * fma(-t377, t488, fma(-t374, t487, t71_f));
-    let t490 = fma(-t377, t489, t376 * t488);
-    let t491 = fma(-t374, t489, fma(-t373, t490, t372 * t487));
-    let t492 = fma(-t370, t489, fma(-t369, t490, fma(-t368, t491, t367 * t486)));
-    let t72_f = fma(-t364, t490, fma(-t363, t491, fma(-t362, t492, t361 * t485)));
-    let t493 = fma(-t365, t489, t72_f);
-    let t73_f = fma(-t357, t491, fma(-t356, t492, fma(-t355, t493, s7_11 * t354)));
-    let t494 = fma(-t359, t489, fma(-t358, t490, t73_f));
-    let t495 = fma(-s7_12, t355, s8_12);
-    let t496 = fma(-t362, t495, fma(-s7_12, t356, s9_12));
-    let t497 = fma(-t368, t496, fma(-t363, t495, fma(-s7_12, t357, s10_12)));
-    let t74_f = fma(-t369, t496, fma(-t364, t495, fma(-s7_12, t358, s11_12)));
-    let t498 = fma(-t373, t497, t74_f);
-    let t75_f = fma(-t370, t496, fma(-t365, t495, fma(-s7_12, t359, s12_12)));
-    let t499 = t378 * fma(-t377, t498, fma(-t374, t497, t75_f));
-    let t500 = fma(-t377, t499, t376 * t498);
-    let t501 = fma(-t374, t499, fma(-t373, t500, t372 * t497));
-    let t502 = fma(-t370, t499, fma(-t369, t500, fma(-t368, t501, t367 * t496)));
-    let t76_f = fma(-t364, t500, fma(-t363, t501, fma(-t362, t502, t361 * t495)));
-    let t503 = fma(-t365, t499, t76_f);
-    let t77_f = fma(-t357, t501, fma(-t356, t502, fma(-t355, t503, s7_12 * t354)));
-    let t504 = fma(-t359, t499, fma(-t358, t500, t77_f));
-    let t78_f = fma(
-        t381 * t392,
+    let t387 = fma(t108, t249, t65_f);
+    let t388 = 1.0 / t363;
+    let t389 = (-t46 * t49 + t338) * t388;
+    let t390 = fma(-t58, t333, t338) * t388;
+    let t391 = fma(-t82, t301, t306) * t388;
+    let t392 = fma(-t106, t252, fma(t107, t251, fma(t26, t258, t23 * t255))) * t388;
+    let t393 = t199 * t388;
+    let t394 = fma(-t363 * t389, t389, fma(-p.o2y, t49, p.i2yy + t50) + t337);
+    let t395 = 1.0 / t394;
+    let t396 = t395 * fma(-t363 * t389, t390, t346);
+    let t397 = t395 * fma(-t363 * t389, t391, t316);
+    let t398 = t395 * fma(-t363 * t389, t392, t268);
+    let t399 = t395 * fma(-t363 * t389, t393, t198);
+    let t66_f = fma(-t363 * t390, t390, fma(t17, t348, fma(t58, t347, t346)));
+    let t400 = fma(-t394 * t396, t396, t66_f);
+    let t401 = 1.0 / t400;
+    let t67_f = fma(-t363 * t390, t391, fma(t17, t318, fma(t58, t317, t316)));
+    let t402 = t401 * fma(-t394 * t396, t397, t67_f);
+    let t68_f = fma(-t363 * t390, t392, fma(t17, t271, fma(t58, t269, t268)));
+    let t403 = t401 * fma(-t394 * t396, t398, t68_f);
+    let t404 = t401 * fma(-t394 * t396, t399, fma(-t363 * t390, t393, t9));
+    let t69_f = fma(-t363 * t391, t391, fma(t24, t318, fma(t82, t317, t316)));
+    let t405 = fma(-t400 * t402, t402, fma(-t394 * t397, t397, t69_f));
+    let t406 = 1.0 / t405;
+    let t70_f = fma(-t363 * t391, t392, fma(t24, t271, fma(t82, t269, t268)));
+    let t407 = t406 * fma(-t400 * t402, t403, fma(-t394 * t397, t398, t70_f));
+    let t408 = t406
+        * fma(-t400 * t402, t404, fma(-t394 * t397, t399, fma(-t363 * t391, t393, t9)));
+    let t71_f = fma(
+        -t363 * t392,
         t392,
-        fma(t380 * t393, t393, fma(t379 * t394, t394, -p.q_weight[0])),
+        fma(p.i6zz, fma(-t8, t8, 1.0), fma(p.i6xx * t8, t8, p.i5zz)),
     );
-    let t79_f = fma(
-        t382 * t391,
-        t401,
-        fma(t381 * t392, t402, fma(t380 * t393, t403, t379 * t394 * t404)),
+    let t409 = fma(
+        -t405 * t407,
+        t407,
+        fma(-t400 * t403, t403, fma(-t394 * t398, t398, t71_f)),
     );
-    let t80_f = fma(
-        t382 * t391,
-        t411,
-        fma(t381 * t392, t412, fma(t380 * t393, t413, t379 * t394 * t414)),
+    let t410 = 1.0 / t409;
+    let t411 = t410
+        * fma(
+            -t405 * t407,
+            t408,
+            fma(-t400 * t403, t404, fma(-t394 * t398, t399, -t363 * t392 * t393)),
+        );
+    let t72_f = fma(
+        -t400 * t404,
+        t404,
+        fma(-t394 * t399, t399, fma(-t363 * t393, t393, p.i6yy)),
     );
-    let t81_f = fma(
-        t382 * t391,
-        t421,
-        fma(t381 * t392, t422, fma(t380 * t393, t423, t379 * t394 * t424)),
-    );
-    let t82_f = fma(
-        t382 * t391,
-        t431,
-        fma(t381 * t392, t432, fma(t380 * t393, t433, t379 * t394 * t434)),
-    );
-    let t83_f = fma(
-        t382 * t391,
-        t441,
-        fma(t381 * t392, t442, fma(t380 * t393, t443, t379 * t394 * t444)),
-    );
-    let t84_f = fma(t311, t392, fma(t286, t393, fma(t266, t394, -s1_1)));
-    let t85_f = fma(t346, t389, fma(t334, t390, fma(t324, t391, t84_f)));
-    let t86_f = fma(
-        t381 * t392,
-        t452,
-        fma(t380 * t393, t453, fma(t379 * t394, t454, t85_f)),
-    );
-    let t87_f = fma(t313, t392, fma(t290, t393, fma(t271, t394, -s1_2)));
-    let t88_f = fma(t349, t389, fma(t337, t390, fma(t325, t391, t87_f)));
-    let t89_f = fma(
-        t381 * t392,
-        t462,
-        fma(t380 * t393, t463, fma(t379 * t394, t464, t88_f)),
-    );
-    let t90_f = fma(t314, t392, fma(t293, t393, fma(t275, t394, -s1_3)));
-    let t91_f = fma(t350, t389, fma(t338, t390, fma(t326, t391, t90_f)));
-    let t92_f = fma(
-        t381 * t392,
-        t472,
-        fma(t380 * t393, t473, fma(t379 * t394, t474, t91_f)),
-    );
-    let t93_f = fma(t317, t392, fma(t294, t393, fma(t278, t394, -s1_4)));
-    let t94_f = fma(t351, t389, fma(t339, t390, fma(t327, t391, t93_f)));
-    let t95_f = fma(
-        t381 * t392,
-        t482,
-        fma(t380 * t393, t483, fma(t379 * t394, t484, t94_f)),
-    );
-    let t96_f = fma(t318, t392, fma(t301, t393, fma(t280, t394, -s1_5)));
-    let t97_f = fma(t352, t389, fma(dq6 * t340, t390, fma(t328, t391, t96_f)));
-    let t98_f = fma(
-        t381 * t392,
-        t492,
-        fma(t380 * t393, t493, fma(t379 * t394, t494, t97_f)),
-    );
-    let t99_f = fma(t319, t392, fma(t306, t393, fma(t281, t394, -s1_6)));
-    let t100_f = fma(t379 * t394, t504, fma(t341, t390, fma(t329, t391, t99_f)));
-    let t101_f = fma(
-        t382 * t391,
-        t501,
-        fma(t381 * t392, t502, fma(t380 * t393, t503, t100_f)),
-    );
-    let t102_f = fma(
-        t381 * t402,
-        t402,
-        fma(t380 * t403, t403, fma(t379 * t404, t404, -p.q_weight[1])),
-    );
-    let t103_f = fma(
-        t382 * t401,
-        t411,
-        fma(t381 * t402, t412, fma(t380 * t403, t413, t379 * t404 * t414)),
-    );
-    let t104_f = fma(
-        t382 * t401,
-        t421,
-        fma(t381 * t402, t422, fma(t380 * t403, t423, t379 * t404 * t424)),
-    );
-    let t105_f = fma(
-        t382 * t401,
-        t431,
-        fma(t381 * t402, t432, fma(t380 * t403, t433, t379 * t404 * t434)),
-    );
-    let t106_f = fma(
-        t382 * t401,
-        t441,
-        fma(t381 * t402, t442, fma(t380 * t403, t443, t379 * t404 * t444)),
-    );
-    let t107_f = fma(t311, t402, fma(t286, t403, fma(t266, t404, -s1_2)));
-    let t108_f = fma(t346, t399, fma(t334, t400, fma(t324, t401, t107_f)));
-    let t109_f = fma(
-        t381 * t402,
-        t452,
-        fma(t380 * t403, t453, fma(t379 * t404, t454, t108_f)),
-    );
-    let t110_f = fma(t313, t402, fma(t290, t403, fma(t271, t404, -s2_2)));
-    let t111_f = fma(t349, t399, fma(t337, t400, fma(t325, t401, t110_f)));
-    let t112_f = fma(
-        t381 * t402,
-        t462,
-        fma(t380 * t403, t463, fma(t379 * t404, t464, t111_f)),
-    );
-    let t113_f = fma(t314, t402, fma(t293, t403, fma(t275, t404, -s2_3)));
-    let t114_f = fma(t350, t399, fma(t338, t400, fma(t326, t401, t113_f)));
-    let t115_f = fma(
-        t381 * t402,
-        t472,
-        fma(t380 * t403, t473, fma(t379 * t404, t474, t114_f)),
-    );
-    let t116_f = fma(t317, t402, fma(t294, t403, fma(t278, t404, -s2_4)));
-    let t117_f = fma(t351, t399, fma(t339, t400, fma(t327, t401, t116_f)));
-    let t118_f = fma(
-        t381 * t402,
-        t482,
-        fma(t380 * t403, t483, fma(t379 * t404, t484, t117_f)),
-    );
-    let t119_f = fma(t318, t402, fma(t301, t403, fma(t280, t404, -s2_5)));
-    let t120_f = fma(t352, t399, fma(dq6 * t340, t400, fma(t328, t401, t119_f)));
+    let t412 = 1.0 / fma(-t409 * t411, t411, fma(-t405 * t408, t408, t72_f));
+    let t413 = 1.0 / p.r_weight[0];
+    let t414 = 1.0 / p.r_weight[1];
+    let t415 = 1.0 / p.r_weight[2];
+    let t416 = 1.0 / p.r_weight[3];
+    let t417 = 1.0 / p.r_weight[4];
+    let t418 = 1.0 / p.r_weight[5];
+    let t419 = fma(-s1_7, t389, s1_8);
+    let t420 = fma(-t396, t419, fma(-s1_7, t390, s1_9));
+    let t421 = fma(-t402, t420, fma(-t397, t419, fma(-s1_7, t391, s1_10)));
+    let t73_f = fma(-t403, t420, fma(-t398, t419, fma(-s1_7, t392, s1_11)));
+    let t422 = fma(-t407, t421, t73_f);
+    let t74_f = fma(-t404, t420, fma(-t399, t419, fma(-s1_7, t393, s1_12)));
+    let t423 = t412 * fma(-t411, t422, fma(-t408, t421, t74_f));
+    let t424 = fma(-t411, t423, t410 * t422);
+    let t425 = fma(-t408, t423, fma(-t407, t424, t406 * t421));
+    let t426 = fma(-t404, t423, fma(-t403, t424, fma(-t402, t425, t401 * t420)));
+    let t75_f = fma(-t398, t424, fma(-t397, t425, fma(-t396, t426, t395 * t419)));
+    let t427 = fma(-t399, t423, t75_f);
+    let t76_f = fma(-t391, t425, fma(-t390, t426, fma(-t389, t427, s1_7 * t388)));
+    let t428 = fma(-t393, t423, fma(-t392, t424, t76_f));
+    let t429 = fma(-s2_7, t389, s2_8);
+    let t430 = fma(-t396, t429, fma(-s2_7, t390, s2_9));
+    let t431 = fma(-t402, t430, fma(-t397, t429, fma(-s2_7, t391, s2_10)));
+    let t77_f = fma(-t403, t430, fma(-t398, t429, fma(-s2_7, t392, s2_11)));
+    let t432 = fma(-t407, t431, t77_f);
+    let t78_f = fma(-t404, t430, fma(-t399, t429, fma(-s2_7, t393, s2_12)));
+    let t433 = t412 * fma(-t411, t432, fma(-t408, t431, t78_f));
+    let t434 = fma(-t411, t433, t410 * t432);
+    let t435 = fma(-t408, t433, fma(-t407, t434, t406 * t431));
+    let t436 = fma(-t404, t433, fma(-t403, t434, fma(-t402, t435, t401 * t430)));
+    let t79_f = fma(-t398, t434, fma(-t397, t435, fma(-t396, t436, t395 * t429)));
+    let t437 = fma(-t399, t433, t79_f);
+    let t80_f = fma(-t391, t435, fma(-t390, t436, fma(-t389, t437, s2_7 * t388)));
+    let t438 = fma(-t393, t433, fma(-t392, t434, t80_f));
+    let t439 = fma(-s3_7, t389, s3_8);
+    let t440 = fma(-t396, t439, fma(-s3_7, t390, s3_9));
+    let t441 = fma(-t402, t440, fma(-t397, t439, fma(-s3_7, t391, s3_10)));
+    let t81_f = fma(-t403, t440, fma(-t398, t439, fma(-s3_7, t392, s3_11)));
+    let t442 = fma(-t407, t441, t81_f);
+    let t82_f = fma(-t404, t440, fma(-t399, t439, fma(-s3_7, t393, s3_12)));
+    let t443 = t412 * fma(-t411, t442, fma(-t408, t441, t82_f));
+    let t444 = fma(-t411, t443, t410 * t442);
+    let t445 = fma(-t408, t443, fma(-t407, t444, t406 * t441));
+    let t446 = fma(-t404, t443, fma(-t403, t444, fma(-t402, t445, t401 * t440)));
+    let t83_f = fma(-t398, t444, fma(-t397, t445, fma(-t396, t446, t395 * t439)));
+    let t447 = fma(-t399, t443, t83_f);
+    let t84_f = fma(-t391, t445, fma(-t390, t446, fma(-t389, t447, s3_7 * t388)));
+    let t448 = fma(-t393, t443, fma(-t392, t444, t84_f));
+    let t449 = fma(-s4_7, t389, s4_8);
+    let t450 = fma(-t396, t449, fma(-s4_7, t390, s4_9));
+    let t451 = fma(-t402, t450, fma(-t397, t449, fma(-s4_7, t391, s4_10)));
+    let t85_f = fma(-t403, t450, fma(-t398, t449, fma(-s4_7, t392, s4_11)));
+    let t452 = fma(-t407, t451, t85_f);
+    let t86_f = fma(-t404, t450, fma(-t399, t449, fma(-s4_7, t393, s4_12)));
+    let t453 = t412 * fma(-t411, t452, fma(-t408, t451, t86_f));
+    let t454 = fma(-t411, t453, t410 * t452);
+    let t455 = fma(-t408, t453, fma(-t407, t454, t406 * t451));
+    let t456 = fma(-t404, t453, fma(-t403, t454, fma(-t402, t455, t401 * t450)));
+    let t87_f = fma(-t398, t454, fma(-t397, t455, fma(-t396, t456, t395 * t449)));
+    let t457 = fma(-t399, t453, t87_f);
+    let t88_f = fma(-t391, t455, fma(-t390, t456, fma(-t389, t457, s4_7 * t388)));
+    let t458 = fma(-t393, t453, fma(-t392, t454, t88_f));
+    let t459 = fma(-s5_7, t389, s5_8);
+    let t460 = fma(-t396, t459, fma(-s5_7, t390, s5_9));
+    let t461 = fma(-t402, t460, fma(-t397, t459, fma(-s5_7, t391, s5_10)));
+    let t89_f = fma(-t403, t460, fma(-t398, t459, fma(-s5_7, t392, s5_11)));
+    let t462 = fma(-t407, t461, t89_f);
+    let t90_f = fma(-t404, t460, fma(-t399, t459, fma(-s5_7, t393, s5_12)));
+    let t463 = t412 * fma(-t411, t462, fma(-t408, t461, t90_f));
+    let t464 = fma(-t411, t463, t410 * t462);
+    let t465 = fma(-t408, t463, fma(-t407, t464, t406 * t461));
+    let t466 = fma(-t404, t463, fma(-t403, t464, fma(-t402, t465, t401 * t460)));
+    let t91_f = fma(-t398, t464, fma(-t397, t465, fma(-t396, t466, t395 * t459)));
+    let t467 = fma(-t399, t463, t91_f);
+    let t92_f = fma(-t391, t465, fma(-t390, t466, fma(-t389, t467, s5_7 * t388)));
+    let t468 = fma(-t393, t463, fma(-t392, t464, t92_f));
+    let t469 = fma(-s6_7, t389, s6_8);
+    let t470 = fma(-t396, t469, fma(-s6_7, t390, s6_9));
+    let t471 = fma(-t402, t470, fma(-t397, t469, fma(-s6_7, t391, s6_10)));
+    let t93_f = fma(-t403, t470, fma(-t398, t469, fma(-s6_7, t392, s6_11)));
+    let t472 = fma(-t407, t471, t93_f);
+    let t94_f = fma(-t404, t470, fma(-t399, t469, fma(-s6_7, t393, s6_12)));
+    let t473 = t412 * fma(-t411, t472, fma(-t408, t471, t94_f));
+    let t474 = fma(-t411, t473, t410 * t472);
+    let t475 = fma(-t408, t473, fma(-t407, t474, t406 * t471));
+    let t476 = fma(-t404, t473, fma(-t403, t474, fma(-t402, t475, t401 * t470)));
+    let t95_f = fma(-t398, t474, fma(-t397, t475, fma(-t396, t476, t395 * t469)));
+    let t477 = fma(-t399, t473, t95_f);
+    let t96_f = fma(-t391, t475, fma(-t390, t476, fma(-t389, t477, s6_7 * t388)));
+    let t478 = fma(-t393, t473, fma(-t392, t474, t96_f));
+    let t479 = fma(-s7_7, t389, s7_8);
+    let t480 = fma(-t396, t479, fma(-s7_7, t390, s7_9));
+    let t481 = fma(-t402, t480, fma(-t397, t479, fma(-s7_7, t391, s7_10)));
+    let t97_f = fma(-t403, t480, fma(-t398, t479, fma(-s7_7, t392, s7_11)));
+    let t482 = fma(-t407, t481, t97_f);
+    let t98_f = fma(-t404, t480, fma(-t399, t479, fma(-s7_7, t393, s7_12)));
+    let t483 = t412 * fma(-t411, t482, fma(-t408, t481, t98_f));
+    let t484 = fma(-t411, t483, t410 * t482);
+    let t485 = fma(-t408, t483, fma(-t407, t484, t406 * t481));
+    let t486 = fma(-t404, t483, fma(-t403, t484, fma(-t402, t485, t401 * t480)));
+    let t99_f = fma(-t398, t484, fma(-t397, t485, fma(-t396, t486, t395 * t479)));
+    let t487 = fma(-t399, t483, t99_f);
+    let t100_f = fma(-t391, t485, fma(-t390, t486, fma(-t389, t487, s7_7 * t388)));
+    let t488 = fma(-t393, t483, fma(-t392, t484, t100_f));
+    let t489 = fma(-s7_8, t389, s8_8);
+    let t490 = fma(-t396, t489, fma(-s7_8, t390, s8_9));
+    let t491 = fma(-t402, t490, fma(-t397, t489, fma(-s7_8, t391, s8_10)));
+    let t101_f = fma(-t403, t490, fma(-t398, t489, fma(-s7_8, t392, s8_11)));
+    let t492 = fma(-t407, t491, t101_f);
+    let t102_f = fma(-t404, t490, fma(-t399, t489, fma(-s7_8, t393, s8_12)));
+    let t493 = t412 * fma(-t411, t492, fma(-t408, t491, t102_f));
+    let t494 = fma(-t411, t493, t410 * t492);
+    let t495 = fma(-t408, t493, fma(-t407, t494, t406 * t491));
+    let t496 = fma(-t404, t493, fma(-t403, t494, fma(-t402, t495, t401 * t490)));
+    let t103_f = fma(-t398, t494, fma(-t397, t495, fma(-t396, t496, t395 * t489)));
+    let t497 = fma(-t399, t493, t103_f);
+    let t104_f = fma(-t391, t495, fma(-t390, t496, fma(-t389, t497, s7_8 * t388)));
+    let t498 = fma(-t393, t493, fma(-t392, t494, t104_f));
+    let t499 = fma(-s7_9, t389, s8_9);
+    let t500 = fma(-t396, t499, fma(-s7_9, t390, s9_9));
+    let t501 = fma(-t402, t500, fma(-t397, t499, fma(-s7_9, t391, s9_10)));
+    let t105_f = fma(-t403, t500, fma(-t398, t499, fma(-s7_9, t392, s9_11)));
+    let t502 = fma(-t407, t501, t105_f);
+    let t106_f = fma(-t404, t500, fma(-t399, t499, fma(-s7_9, t393, s9_12)));
+    let t503 = t412 * fma(-t411, t502, fma(-t408, t501, t106_f));
+    let t504 = fma(-t411, t503, t410 * t502);
+    let t505 = fma(-t408, t503, fma(-t407, t504, t406 * t501));
+    let t506 = fma(-t404, t503, fma(-t403, t504, fma(-t402, t505, t401 * t500)));
+    let t107_f = fma(-t398, t504, fma(-t397, t505, fma(-t396, t506, t395 * t499)));
+    let t507 = fma(-t399, t503, t107_f);
+    let t108_f = fma(-t391, t505, fma(-t390, t506, fma(-t389, t507, s7_9 * t388)));
+    let t508 = fma(-t393, t503, fma(-t392, t504, t108_f));
+    let t509 = fma(-s7_10, t389, s8_10);
+    let t510 = fma(-t396, t509, fma(-s7_10, t390, s9_10));
+    let t511 = fma(-t402, t510, fma(-t397, t509, fma(-s7_10, t391, s10_10)));
+    let t109_f = fma(-t403, t510, fma(-t398, t509, fma(-s7_10, t392, s10_11)));
+    let t512 = fma(-t407, t511, t109_f);
+    let t110_f = fma(-t404, t510, fma(-t399, t509, fma(-s7_10, t393, s10_12)));
+    let t513 = t412 * fma(-t411, t512, fma(-t408, t511, t110_f));
+    let t514 = fma(-t411, t513, t410 * t512);
+    let t515 = fma(-t408, t513, fma(-t407, t514, t406 * t511));
+    let t516 = fma(-t404, t513, fma(-t403, t514, fma(-t402, t515, t401 * t510)));
+    let t111_f = fma(-t398, t514, fma(-t397, t515, fma(-t396, t516, t395 * t509)));
+    let t517 = fma(-t399, t513, t111_f);
+    let t112_f = fma(-t391, t515, fma(-t390, t516, fma(-t389, t517, s7_10 * t388)));
+    let t518 = fma(-t393, t513, fma(-t392, t514, t112_f));
+    let t519 = fma(-s7_11, t389, s8_11);
+    let t520 = fma(-t396, t519, fma(-s7_11, t390, s9_11));
+    let t521 = fma(-t402, t520, fma(-t397, t519, fma(-s7_11, t391, s10_11)));
+    let t113_f = fma(-t403, t520, fma(-t398, t519, fma(-s7_11, t392, s11_11)));
+    let t522 = fma(-t407, t521, t113_f);
+    let t114_f = fma(-t404, t520, fma(-t399, t519, fma(-s7_11, t393, s11_12)));
+    let t523 = t412 * fma(-t411, t522, fma(-t408, t521, t114_f));
+    let t524 = fma(-t411, t523, t410 * t522);
+    let t525 = fma(-t408, t523, fma(-t407, t524, t406 * t521));
+    let t526 = fma(-t404, t523, fma(-t403, t524, fma(-t402, t525, t401 * t520)));
+    let t115_f = fma(-t398, t524, fma(-t397, t525, fma(-t396, t526, t395 * t519)));
+    let t527 = fma(-t399, t523, t115_f);
+    let t116_f = fma(-t391, t525, fma(-t390, t526, fma(-t389, t527, s7_11 * t388)));
+    let t528 = fma(-t393, t523, fma(-t392, t524, t116_f));
+    let t529 = fma(-s7_12, t389, s8_12);
+    let t530 = fma(-t396, t529, fma(-s7_12, t390, s9_12));
+    let t531 = fma(-t402, t530, fma(-t397, t529, fma(-s7_12, t391, s10_12)));
+    let t117_f = fma(-t403, t530, fma(-t398, t529, fma(-s7_12, t392, s11_12)));
+    let t532 = fma(-t407, t531, t117_f);
+    let t118_f = fma(-t404, t530, fma(-t399, t529, fma(-s7_12, t393, s12_12)));
+    let t533 = t412 * fma(-t411, t532, fma(-t408, t531, t118_f));
+    let t534 = fma(-t411, t533, t410 * t532);
+    let t535 = fma(-t408, t533, fma(-t407, t534, t406 * t531));
+    let t536 = fma(-t404, t533, fma(-t403, t534, fma(-t402, t535, t401 * t530)));
+    let t119_f = fma(-t398, t534, fma(-t397, t535, fma(-t396, t536, t395 * t529)));
+    let t537 = fma(-t399, t533, t119_f);
+    let t120_f = fma(-t391, t535, fma(-t390, t536, fma(-t389, t537, s7_12 * t388)));
+    let t538 = fma(-t393, t533, fma(-t392, t534, t120_f));
     let t121_f = fma(
-        t381 * t402,
-        t492,
-        fma(t380 * t403, t493, fma(t379 * t404, t494, t120_f)),
+        t415 * t426,
+        t426,
+        fma(t414 * t427, t427, fma(t413 * t428, t428, -p.q_weight[0])),
     );
-    let t122_f = fma(t319, t402, fma(t306, t403, fma(t281, t404, -s2_6)));
-    let t123_f = fma(t379 * t404, t504, fma(t341, t400, fma(t329, t401, t122_f)));
+    let t122_f = fma(
+        t416 * t425,
+        t435,
+        fma(t415 * t426, t436, fma(t414 * t427, t437, t413 * t428 * t438)),
+    );
+    let t123_f = fma(
+        t416 * t425,
+        t445,
+        fma(t415 * t426, t446, fma(t414 * t427, t447, t413 * t428 * t448)),
+    );
     let t124_f = fma(
-        t382 * t401,
-        t501,
-        fma(t381 * t402, t502, fma(t380 * t403, t503, t123_f)),
+        t416 * t425,
+        t455,
+        fma(t415 * t426, t456, fma(t414 * t427, t457, t413 * t428 * t458)),
     );
     let t125_f = fma(
-        t381 * t412,
-        t412,
-        fma(t380 * t413, t413, fma(t379 * t414, t414, -p.q_weight[2])),
+        t416 * t425,
+        t465,
+        fma(t415 * t426, t466, fma(t414 * t427, t467, t413 * t428 * t468)),
     );
     let t126_f = fma(
-        t382 * t411,
-        t421,
-        fma(t381 * t412, t422, fma(t380 * t413, t423, t379 * t414 * t424)),
+        t416 * t425,
+        t475,
+        fma(t415 * t426, t476, fma(t414 * t427, t477, t413 * t428 * t478)),
     );
-    let t127_f = fma(
-        t382 * t411,
-        t431,
-        fma(t381 * t412, t432, fma(t380 * t413, t433, t379 * t414 * t434)),
+    let t127_f = fma(t358, t426, fma(t362, t427, fma(t364, t428, -s1_1)));
+    let t128_f = fma(t247, t423, fma(t296, t424, fma(t328, t425, t127_f)));
+    let t129_f = fma(
+        t415 * t426,
+        t486,
+        fma(t414 * t427, t487, fma(t413 * t428, t488, t128_f)),
     );
-    let t128_f = fma(
-        t382 * t411,
-        t441,
-        fma(t381 * t412, t442, fma(t380 * t413, t443, t379 * t414 * t444)),
+    let t130_f = fma(t367, t426, fma(t365, t427, fma(t361, t428, -s1_2)));
+    let t131_f = fma(t384, t423, fma(t379, t424, fma(t373, t425, t130_f)));
+    let t132_f = fma(
+        t415 * t426,
+        t496,
+        fma(t414 * t427, t497, fma(t413 * t428, t498, t131_f)),
     );
-    let t129_f = fma(t311, t412, fma(t286, t413, fma(t266, t414, -s1_3)));
-    let t130_f = fma(t346, t409, fma(t334, t410, fma(t324, t411, t129_f)));
-    let t131_f = fma(
-        t381 * t412,
-        t452,
-        fma(t380 * t413, t453, fma(t379 * t414, t454, t130_f)),
+    let t133_f = fma(t368, t426, fma(t355, t427, fma(t356, t428, -s1_3)));
+    let t134_f = fma(t385, t423, fma(t380, t424, fma(t374, t425, t133_f)));
+    let t135_f = fma(
+        t415 * t426,
+        t506,
+        fma(t414 * t427, t507, fma(t413 * t428, t508, t134_f)),
     );
-    let t132_f = fma(t313, t412, fma(t290, t413, fma(t271, t414, -s2_3)));
-    let t133_f = fma(t349, t409, fma(t337, t410, fma(t325, t411, t132_f)));
-    let t134_f = fma(
-        t381 * t412,
-        t462,
-        fma(t380 * t413, t463, fma(t379 * t414, t464, t133_f)),
+    let t136_f = fma(t369, t426, fma(t325, t427, fma(t326, t428, -s1_4)));
+    let t137_f = fma(t386, t423, fma(t381, t424, fma(t375, t425, t136_f)));
+    let t138_f = fma(
+        t415 * t426,
+        t516,
+        fma(t414 * t427, t517, fma(t413 * t428, t518, t137_f)),
     );
-    let t135_f = fma(t314, t412, fma(t293, t413, fma(t275, t414, -s3_3)));
-    let t136_f = fma(t350, t409, fma(t338, t410, fma(t326, t411, t135_f)));
-    let t137_f = fma(
-        t381 * t412,
-        t472,
-        fma(t380 * t413, t473, fma(t379 * t414, t474, t136_f)),
+    let t139_f = fma(t370, t426, fma(t291, t427, fma(t292, t428, -s1_5)));
+    let t140_f = fma(t387, t423, fma(dq6 * t43, t424, fma(t376, t425, t139_f)));
+    let t141_f = fma(
+        t415 * t426,
+        t526,
+        fma(t414 * t427, t527, fma(t413 * t428, t528, t140_f)),
     );
-    let t138_f = fma(t317, t412, fma(t294, t413, fma(t278, t414, -s3_4)));
-    let t139_f = fma(t351, t409, fma(t339, t410, fma(t327, t411, t138_f)));
-    let t140_f = fma(
-        t381 * t412,
-        t482,
-        fma(t380 * t413, t483, fma(t379 * t414, t484, t139_f)),
+    let t142_f = fma(t371, t426, fma(t242, t427, fma(t243, t428, -s1_6)));
+    let t143_f = fma(t413 * t428, t538, fma(t382, t424, fma(t377, t425, t142_f)));
+    let t144_f = fma(
+        t416 * t425,
+        t535,
+        fma(t415 * t426, t536, fma(t414 * t427, t537, t143_f)),
     );
-    let t141_f = fma(t318, t412, fma(t301, t413, fma(t280, t414, -s3_5)));
-    let t142_f = fma(t352, t409, fma(dq6 * t340, t410, fma(t328, t411, t141_f)));
-    let t143_f = fma(
-        t381 * t412,
-        t492,
-        fma(t380 * t413, t493, fma(t379 * t414, t494, t142_f)),
+    let t145_f = fma(
+        t415 * t436,
+        t436,
+        fma(t414 * t437, t437, fma(t413 * t438, t438, -p.q_weight[1])),
     );
-    let t144_f = fma(t319, t412, fma(t306, t413, fma(t281, t414, -s3_6)));
-    let t145_f = fma(t379 * t414, t504, fma(t341, t410, fma(t329, t411, t144_f)));
     let t146_f = fma(
-        t382 * t411,
-        t501,
-        fma(t381 * t412, t502, fma(t380 * t413, t503, t145_f)),
+        t416 * t435,
+        t445,
+        fma(t415 * t436, t446, fma(t414 * t437, t447, t413 * t438 * t448)),
     );
     let t147_f = fma(
-        t381 * t422,
-        t422,
-        fma(t380 * t423, t423, fma(t379 * t424, t424, -p.q_weight[3])),
+        t416 * t435,
+        t455,
+        fma(t415 * t436, t456, fma(t414 * t437, t457, t413 * t438 * t458)),
     );
     let t148_f = fma(
-        t382 * t421,
-        t431,
-        fma(t381 * t422, t432, fma(t380 * t423, t433, t379 * t424 * t434)),
+        t416 * t435,
+        t465,
+        fma(t415 * t436, t466, fma(t414 * t437, t467, t413 * t438 * t468)),
     );
     let t149_f = fma(
-        t382 * t421,
-        t441,
-        fma(t381 * t422, t442, fma(t380 * t423, t443, t379 * t424 * t444)),
+        t416 * t435,
+        t475,
+        fma(t415 * t436, t476, fma(t414 * t437, t477, t413 * t438 * t478)),
     );
-    let t150_f = fma(t311, t422, fma(t286, t423, fma(t266, t424, -s1_4)));
-    let t151_f = fma(t346, t419, fma(t334, t420, fma(t324, t421, t150_f)));
+    let t150_f = fma(t358, t436, fma(t362, t437, fma(t364, t438, -s1_2)));
+    let t151_f = fma(t247, t433, fma(t296, t434, fma(t328, t435, t150_f)));
     let t152_f = fma(
-        t381 * t422,
-        t452,
-        fma(t380 * t423, t453, fma(t379 * t424, t454, t151_f)),
+        t415 * t436,
+        t486,
+        fma(t414 * t437, t487, fma(t413 * t438, t488, t151_f)),
     );
-    let t153_f = fma(t313, t422, fma(t290, t423, fma(t271, t424, -s2_4)));
-    let t154_f = fma(t349, t419, fma(t337, t420, fma(t325, t421, t153_f)));
+    let t153_f = fma(t367, t436, fma(t365, t437, fma(t361, t438, -s2_2)));
+    let t154_f = fma(t384, t433, fma(t379, t434, fma(t373, t435, t153_f)));
     let t155_f = fma(
-        t381 * t422,
-        t462,
-        fma(t380 * t423, t463, fma(t379 * t424, t464, t154_f)),
+        t415 * t436,
+        t496,
+        fma(t414 * t437, t497, fma(t413 * t438, t498, t154_f)),
     );
-    let t156_f = fma(t314, t422, fma(t293, t423, fma(t275, t424, -s3_4)));
-    let t157_f = fma(t350, t419, fma(t338, t420, fma(t326, t421, t156_f)));
+    let t156_f = fma(t368, t436, fma(t355, t437, fma(t356, t438, -s2_3)));
+    let t157_f = fma(t385, t433, fma(t380, t434, fma(t374, t435, t156_f)));
     let t158_f = fma(
-        t381 * t422,
-        t472,
-        fma(t380 * t423, t473, fma(t379 * t424, t474, t157_f)),
+        t415 * t436,
+        t506,
+        fma(t414 * t437, t507, fma(t413 * t438, t508, t157_f)),
     );
-    let t159_f = fma(t317, t422, fma(t294, t423, fma(t278, t424, -s4_4)));
-    let t160_f = fma(t351, t419, fma(t339, t420, fma(t327, t421, t159_f)));
+    let t159_f = fma(t369, t436, fma(t325, t437, fma(t326, t438, -s2_4)));
+    let t160_f = fma(t386, t433, fma(t381, t434, fma(t375, t435, t159_f)));
     let t161_f = fma(
-        t381 * t422,
-        t482,
-        fma(t380 * t423, t483, fma(t379 * t424, t484, t160_f)),
+        t415 * t436,
+        t516,
+        fma(t414 * t437, t517, fma(t413 * t438, t518, t160_f)),
     );
-    let t162_f = fma(t318, t422, fma(t301, t423, fma(t280, t424, -s4_5)));
-    let t163_f = fma(t352, t419, fma(dq6 * t340, t420, fma(t328, t421, t162_f)));
+    let t162_f = fma(t370, t436, fma(t291, t437, fma(t292, t438, -s2_5)));
+    let t163_f = fma(t387, t433, fma(dq6 * t43, t434, fma(t376, t435, t162_f)));
     let t164_f = fma(
-        t381 * t422,
-        t492,
-        fma(t380 * t423, t493, fma(t379 * t424, t494, t163_f)),
+        t415 * t436,
+        t526,
+        fma(t414 * t437, t527, fma(t413 * t438, t528, t163_f)),
     );
-    let t165_f = fma(t319, t422, fma(t306, t423, fma(t281, t424, -s4_6)));
-    let t166_f = fma(t379 * t424, t504, fma(t341, t420, fma(t329, t421, t165_f)));
+    let t165_f = fma(t371, t436, fma(t242, t437, fma(t243, t438, -s2_6)));
+    let t166_f = fma(t413 * t438, t538, fma(t382, t434, fma(t377, t435, t165_f)));
     let t167_f = fma(
-        t382 * t421,
-        t501,
-        fma(t381 * t422, t502, fma(t380 * t423, t503, t166_f)),
+        t416 * t435,
+        t535,
+        fma(t415 * t436, t536, fma(t414 * t437, t537, t166_f)),
     );
     let t168_f = fma(
-        t381 * t432,
-        t432,
-        fma(t380 * t433, t433, fma(t379 * t434, t434, -p.q_weight[4])),
+        t415 * t446,
+        t446,
+        fma(t414 * t447, t447, fma(t413 * t448, t448, -p.q_weight[2])),
     );
     let t169_f = fma(
-        t382 * t431,
-        t441,
-        fma(t381 * t432, t442, fma(t380 * t433, t443, t379 * t434 * t444)),
+        t416 * t445,
+        t455,
+        fma(t415 * t446, t456, fma(t414 * t447, t457, t413 * t448 * t458)),
     );
-    let t170_f = fma(t311, t432, fma(t286, t433, fma(t266, t434, -s1_5)));
-    let t171_f = fma(t346, t429, fma(t334, t430, fma(t324, t431, t170_f)));
-    let t172_f = fma(
-        t381 * t432,
-        t452,
-        fma(t380 * t433, t453, fma(t379 * t434, t454, t171_f)),
+    let t170_f = fma(
+        t416 * t445,
+        t465,
+        fma(t415 * t446, t466, fma(t414 * t447, t467, t413 * t448 * t468)),
     );
-    let t173_f = fma(t313, t432, fma(t290, t433, fma(t271, t434, -s2_5)));
-    let t174_f = fma(t349, t429, fma(t337, t430, fma(t325, t431, t173_f)));
-    let t175_f = fma(
-        t381 * t432,
-        t462,
-        fma(t380 * t433, t463, fma(t379 * t434, t464, t174_f)),
+    let t171_f = fma(
+        t416 * t445,
+        t475,
+        fma(t415 * t446, t476, fma(t414 * t447, t477, t413 * t448 * t478)),
     );
-    let t176_f = fma(t314, t432, fma(t293, t433, fma(t275, t434, -s3_5)));
-    let t177_f = fma(t350, t429, fma(t338, t430, fma(t326, t431, t176_f)));
-    let t178_f = fma(
-        t381 * t432,
-        t472,
-        fma(t380 * t433, t473, fma(t379 * t434, t474, t177_f)),
+    let t172_f = fma(t358, t446, fma(t362, t447, fma(t364, t448, -s1_3)));
+    let t173_f = fma(t247, t443, fma(t296, t444, fma(t328, t445, t172_f)));
+    let t174_f = fma(
+        t415 * t446,
+        t486,
+        fma(t414 * t447, t487, fma(t413 * t448, t488, t173_f)),
     );
-    let t179_f = fma(t317, t432, fma(t294, t433, fma(t278, t434, -s4_5)));
-    let t180_f = fma(t351, t429, fma(t339, t430, fma(t327, t431, t179_f)));
-    let t181_f = fma(
-        t381 * t432,
-        t482,
-        fma(t380 * t433, t483, fma(t379 * t434, t484, t180_f)),
+    let t175_f = fma(t367, t446, fma(t365, t447, fma(t361, t448, -s2_3)));
+    let t176_f = fma(t384, t443, fma(t379, t444, fma(t373, t445, t175_f)));
+    let t177_f = fma(
+        t415 * t446,
+        t496,
+        fma(t414 * t447, t497, fma(t413 * t448, t498, t176_f)),
     );
-    let t182_f = fma(t318, t432, fma(t301, t433, fma(t280, t434, -s5_5)));
-    let t183_f = fma(t352, t429, fma(dq6 * t340, t430, fma(t328, t431, t182_f)));
-    let t184_f = fma(
-        t381 * t432,
-        t492,
-        fma(t380 * t433, t493, fma(t379 * t434, t494, t183_f)),
+    let t178_f = fma(t368, t446, fma(t355, t447, fma(t356, t448, -s3_3)));
+    let t179_f = fma(t385, t443, fma(t380, t444, fma(t374, t445, t178_f)));
+    let t180_f = fma(
+        t415 * t446,
+        t506,
+        fma(t414 * t447, t507, fma(t413 * t448, t508, t179_f)),
     );
-    let t185_f = fma(t319, t432, fma(t306, t433, fma(t281, t434, -s5_6)));
-    let t186_f = fma(t379 * t434, t504, fma(t341, t430, fma(t329, t431, t185_f)));
-    let t187_f = fma(
-        t382 * t431,
-        t501,
-        fma(t381 * t432, t502, fma(t380 * t433, t503, t186_f)),
+    let t181_f = fma(t369, t446, fma(t325, t447, fma(t326, t448, -s3_4)));
+    let t182_f = fma(t386, t443, fma(t381, t444, fma(t375, t445, t181_f)));
+    let t183_f = fma(
+        t415 * t446,
+        t516,
+        fma(t414 * t447, t517, fma(t413 * t448, t518, t182_f)),
     );
-    let t188_f = fma(
-        t381 * t442,
-        t442,
-        fma(t380 * t443, t443, fma(t379 * t444, t444, -p.q_weight[5])),
+    let t184_f = fma(t370, t446, fma(t291, t447, fma(t292, t448, -s3_5)));
+    let t185_f = fma(t387, t443, fma(dq6 * t43, t444, fma(t376, t445, t184_f)));
+    let t186_f = fma(
+        t415 * t446,
+        t526,
+        fma(t414 * t447, t527, fma(t413 * t448, t528, t185_f)),
     );
-    let t189_f = fma(t311, t442, fma(t286, t443, fma(t266, t444, -s1_6)));
-    let t190_f = fma(t346, t439, fma(t334, t440, fma(t324, t441, t189_f)));
+    let t187_f = fma(t371, t446, fma(t242, t447, fma(t243, t448, -s3_6)));
+    let t188_f = fma(t413 * t448, t538, fma(t382, t444, fma(t377, t445, t187_f)));
+    let t189_f = fma(
+        t416 * t445,
+        t535,
+        fma(t415 * t446, t536, fma(t414 * t447, t537, t188_f)),
+    );
+    let t190_f = fma(
+        t415 * t456,
+        t456,
+        fma(t414 * t457, t457, fma(t413 * t458, t458, -p.q_weight[3])),
+    );
     let t191_f = fma(
-        t381 * t442,
-        t452,
-        fma(t380 * t443, t453, fma(t379 * t444, t454, t190_f)),
+        t416 * t455,
+        t465,
+        fma(t415 * t456, t466, fma(t414 * t457, t467, t413 * t458 * t468)),
     );
-    let t192_f = fma(t313, t442, fma(t290, t443, fma(t271, t444, -s2_6)));
-    let t193_f = fma(t349, t439, fma(t337, t440, fma(t325, t441, t192_f)));
-    let t194_f = fma(
-        t381 * t442,
-        t462,
-        fma(t380 * t443, t463, fma(t379 * t444, t464, t193_f)),
+    let t192_f = fma(
+        t416 * t455,
+        t475,
+        fma(t415 * t456, t476, fma(t414 * t457, t477, t413 * t458 * t478)),
     );
-    let t195_f = fma(t314, t442, fma(t293, t443, fma(t275, t444, -s3_6)));
-    let t196_f = fma(t350, t439, fma(t338, t440, fma(t326, t441, t195_f)));
-    let t197_f = fma(
-        t381 * t442,
-        t472,
-        fma(t380 * t443, t473, fma(t379 * t444, t474, t196_f)),
+    let t193_f = fma(t358, t456, fma(t362, t457, fma(t364, t458, -s1_4)));
+    let t194_f = fma(t247, t453, fma(t296, t454, fma(t328, t455, t193_f)));
+    let t195_f = fma(
+        t415 * t456,
+        t486,
+        fma(t414 * t457, t487, fma(t413 * t458, t488, t194_f)),
     );
-    let t198_f = fma(t317, t442, fma(t294, t443, fma(t278, t444, -s4_6)));
-    let t199_f = fma(t351, t439, fma(t339, t440, fma(t327, t441, t198_f)));
-    let t200_f = fma(
-        t381 * t442,
-        t482,
-        fma(t380 * t443, t483, fma(t379 * t444, t484, t199_f)),
+    let t196_f = fma(t367, t456, fma(t365, t457, fma(t361, t458, -s2_4)));
+    let t197_f = fma(t384, t453, fma(t379, t454, fma(t373, t455, t196_f)));
+    let t198_f = fma(
+        t415 * t456,
+        t496,
+        fma(t414 * t457, t497, fma(t413 * t458, t498, t197_f)),
     );
-    let t201_f = fma(t318, t442, fma(t301, t443, fma(t280, t444, -s5_6)));
-    let t202_f = fma(t352, t439, fma(dq6 * t340, t440, fma(t328, t441, t201_f)));
-    let t203_f = fma(
-        t381 * t442,
-        t492,
-        fma(t380 * t443, t493, fma(t379 * t444, t494, t202_f)),
+    let t199_f = fma(t368, t456, fma(t355, t457, fma(t356, t458, -s3_4)));
+    let t200_f = fma(t385, t453, fma(t380, t454, fma(t374, t455, t199_f)));
+    let t201_f = fma(
+        t415 * t456,
+        t506,
+        fma(t414 * t457, t507, fma(t413 * t458, t508, t200_f)),
     );
-    let t204_f = fma(t319, t442, fma(t306, t443, fma(t281, t444, -s6_6)));
-    let t205_f = fma(t379 * t444, t504, fma(t341, t440, fma(t329, t441, t204_f)));
-    let t206_f = fma(
-        t382 * t441,
-        t501,
-        fma(t381 * t442, t502, fma(t380 * t443, t503, t205_f)),
+    let t202_f = fma(t369, t456, fma(t325, t457, fma(t326, t458, -s4_4)));
+    let t203_f = fma(t386, t453, fma(t381, t454, fma(t375, t455, t202_f)));
+    let t204_f = fma(
+        t415 * t456,
+        t516,
+        fma(t414 * t457, t517, fma(t413 * t458, t518, t203_f)),
     );
+    let t205_f = fma(t370, t456, fma(t291, t457, fma(t292, t458, -s4_5)));
+    let t206_f = fma(t387, t453, fma(dq6 * t43, t454, fma(t376, t455, t205_f)));
     let t207_f = fma(
-        2.0 * t311,
-        t452,
-        fma(2.0 * t286, t453, fma(-2.0, s1_7, 2.0 * t266 * t454) - p.q_weight[6]),
+        t415 * t456,
+        t526,
+        fma(t414 * t457, t527, fma(t413 * t458, t528, t206_f)),
     );
-    let t208_f = fma(
-        2.0 * t346,
-        t449,
-        fma(2.0 * t334, t450, fma(2.0 * t324, t451, t207_f)),
+    let t208_f = fma(t371, t456, fma(t242, t457, fma(t243, t458, -s4_6)));
+    let t209_f = fma(t413 * t458, t538, fma(t382, t454, fma(t377, t455, t208_f)));
+    let t210_f = fma(
+        t416 * t455,
+        t535,
+        fma(t415 * t456, t536, fma(t414 * t457, t537, t209_f)),
     );
-    let t209_f = fma(
-        t381 * t452,
-        t452,
-        fma(t380 * t453, t453, fma(t379 * t454, t454, t208_f)),
+    let t211_f = fma(
+        t415 * t466,
+        t466,
+        fma(t414 * t467, t467, fma(t413 * t468, t468, -p.q_weight[4])),
     );
-    let t210_f = fma(t313, t452, fma(t290, t453, fma(t271, t454, -s1_8) - s2_7));
-    let t211_f = fma(t349, t449, fma(t337, t450, fma(t325, t451, t210_f)));
-    let t212_f = fma(t311, t462, fma(t286, t463, fma(t266, t464, t211_f)));
-    let t213_f = fma(t346, t459, fma(t334, t460, fma(t324, t461, t212_f)));
-    let t214_f = fma(
-        t381 * t452,
-        t462,
-        fma(t380 * t453, t463, fma(t379 * t454, t464, t213_f)),
+    let t212_f = fma(
+        t416 * t465,
+        t475,
+        fma(t415 * t466, t476, fma(t414 * t467, t477, t413 * t468 * t478)),
     );
-    let t215_f = fma(t314, t452, fma(t293, t453, fma(t275, t454, -s1_9) - s3_7));
-    let t216_f = fma(t350, t449, fma(t338, t450, fma(t326, t451, t215_f)));
-    let t217_f = fma(t311, t472, fma(t286, t473, fma(t266, t474, t216_f)));
-    let t218_f = fma(t346, t469, fma(t334, t470, fma(t324, t471, t217_f)));
-    let t219_f = fma(
-        t381 * t452,
-        t472,
-        fma(t380 * t453, t473, fma(t379 * t454, t474, t218_f)),
+    let t213_f = fma(t358, t466, fma(t362, t467, fma(t364, t468, -s1_5)));
+    let t214_f = fma(t247, t463, fma(t296, t464, fma(t328, t465, t213_f)));
+    let t215_f = fma(
+        t415 * t466,
+        t486,
+        fma(t414 * t467, t487, fma(t413 * t468, t488, t214_f)),
     );
-    let t220_f = fma(t317, t452, fma(t294, t453, fma(t278, t454, -s1_10) - s4_7));
-    let t221_f = fma(t351, t449, fma(t339, t450, fma(t327, t451, t220_f)));
-    let t222_f = fma(t311, t482, fma(t286, t483, fma(t266, t484, t221_f)));
-    let t223_f = fma(t346, t479, fma(t334, t480, fma(t324, t481, t222_f)));
+    let t216_f = fma(t367, t466, fma(t365, t467, fma(t361, t468, -s2_5)));
+    let t217_f = fma(t384, t463, fma(t379, t464, fma(t373, t465, t216_f)));
+    let t218_f = fma(
+        t415 * t466,
+        t496,
+        fma(t414 * t467, t497, fma(t413 * t468, t498, t217_f)),
+    );
+    let t219_f = fma(t368, t466, fma(t355, t467, fma(t356, t468, -s3_5)));
+    let t220_f = fma(t385, t463, fma(t380, t464, fma(t374, t465, t219_f)));
+    let t221_f = fma(
+        t415 * t466,
+        t506,
+        fma(t414 * t467, t507, fma(t413 * t468, t508, t220_f)),
+    );
+    let t222_f = fma(t369, t466, fma(t325, t467, fma(t326, t468, -s4_5)));
+    let t223_f = fma(t386, t463, fma(t381, t464, fma(t375, t465, t222_f)));
     let t224_f = fma(
-        t381 * t452,
-        t482,
-        fma(t380 * t453, t483, fma(t379 * t454, t484, t223_f)),
+        t415 * t466,
+        t516,
+        fma(t414 * t467, t517, fma(t413 * t468, t518, t223_f)),
     );
-    let t225_f = fma(t318, t452, fma(t301, t453, fma(t280, t454, -s1_11) - s5_7));
-    let t226_f = fma(t352, t449, fma(dq6 * t340, t450, fma(t328, t451, t225_f)));
-    let t227_f = fma(t311, t492, fma(t286, t493, fma(t266, t494, t226_f)));
-    let t228_f = fma(t346, t489, fma(t334, t490, fma(t324, t491, t227_f)));
-    let t229_f = fma(
-        t381 * t452,
-        t492,
-        fma(t380 * t453, t493, fma(t379 * t454, t494, t228_f)),
+    let t225_f = fma(t370, t466, fma(t291, t467, fma(t292, t468, -s5_5)));
+    let t226_f = fma(t387, t463, fma(dq6 * t43, t464, fma(t376, t465, t225_f)));
+    let t227_f = fma(
+        t415 * t466,
+        t526,
+        fma(t414 * t467, t527, fma(t413 * t468, t528, t226_f)),
     );
-    let t230_f = fma(t319, t452, fma(t306, t453, fma(t281, t454, -s1_12) - s6_7));
-    let t231_f = fma(t266, t504, fma(t341, t450, fma(t329, t451, t230_f)));
-    let t232_f = fma(t324, t501, fma(t311, t502, fma(t286, t503, t231_f)));
-    let t233_f = fma(t379 * t454, t504, fma(t346, t499, fma(t334, t500, t232_f)));
+    let t228_f = fma(t371, t466, fma(t242, t467, fma(t243, t468, -s5_6)));
+    let t229_f = fma(t413 * t468, t538, fma(t382, t464, fma(t377, t465, t228_f)));
+    let t230_f = fma(
+        t416 * t465,
+        t535,
+        fma(t415 * t466, t536, fma(t414 * t467, t537, t229_f)),
+    );
+    let t231_f = fma(
+        t415 * t476,
+        t476,
+        fma(t414 * t477, t477, fma(t413 * t478, t478, -p.q_weight[5])),
+    );
+    let t232_f = fma(t358, t476, fma(t362, t477, fma(t364, t478, -s1_6)));
+    let t233_f = fma(t247, t473, fma(t296, t474, fma(t328, t475, t232_f)));
     let t234_f = fma(
-        t382 * t451,
-        t501,
-        fma(t381 * t452, t502, fma(t380 * t453, t503, t233_f)),
+        t415 * t476,
+        t486,
+        fma(t414 * t477, t487, fma(t413 * t478, t488, t233_f)),
     );
-    let t235_f = fma(
-        2.0 * t313,
-        t462,
-        fma(2.0 * t290, t463, fma(-2.0, s2_8, 2.0 * t271 * t464) - p.q_weight[7]),
-    );
-    let t236_f = fma(
-        2.0 * t349,
-        t459,
-        fma(2.0 * t337, t460, fma(2.0 * t325, t461, t235_f)),
-    );
+    let t235_f = fma(t367, t476, fma(t365, t477, fma(t361, t478, -s2_6)));
+    let t236_f = fma(t384, t473, fma(t379, t474, fma(t373, t475, t235_f)));
     let t237_f = fma(
-        t381 * t462,
-        t462,
-        fma(t380 * t463, t463, fma(t379 * t464, t464, t236_f)),
+        t415 * t476,
+        t496,
+        fma(t414 * t477, t497, fma(t413 * t478, t498, t236_f)),
     );
-    let t238_f = fma(t314, t462, fma(t293, t463, fma(t275, t464, -s2_9) - s3_8));
-    let t239_f = fma(t350, t459, fma(t338, t460, fma(t326, t461, t238_f)));
-    let t240_f = fma(t313, t472, fma(t290, t473, fma(t271, t474, t239_f)));
-    let t241_f = fma(t349, t469, fma(t337, t470, fma(t325, t471, t240_f)));
-    let t242_f = fma(
-        t381 * t462,
-        t472,
-        fma(t380 * t463, t473, fma(t379 * t464, t474, t241_f)),
+    let t238_f = fma(t368, t476, fma(t355, t477, fma(t356, t478, -s3_6)));
+    let t239_f = fma(t385, t473, fma(t380, t474, fma(t374, t475, t238_f)));
+    let t240_f = fma(
+        t415 * t476,
+        t506,
+        fma(t414 * t477, t507, fma(t413 * t478, t508, t239_f)),
     );
-    let t243_f = fma(t317, t462, fma(t294, t463, fma(t278, t464, -s2_10) - s4_8));
-    let t244_f = fma(t351, t459, fma(t339, t460, fma(t327, t461, t243_f)));
-    let t245_f = fma(t313, t482, fma(t290, t483, fma(t271, t484, t244_f)));
-    let t246_f = fma(t349, t479, fma(t337, t480, fma(t325, t481, t245_f)));
-    let t247_f = fma(
-        t381 * t462,
-        t482,
-        fma(t380 * t463, t483, fma(t379 * t464, t484, t246_f)),
+    let t241_f = fma(t369, t476, fma(t325, t477, fma(t326, t478, -s4_6)));
+    let t242_f = fma(t386, t473, fma(t381, t474, fma(t375, t475, t241_f)));
+    let t243_f = fma(
+        t415 * t476,
+        t516,
+        fma(t414 * t477, t517, fma(t413 * t478, t518, t242_f)),
     );
-    let t248_f = fma(t318, t462, fma(t301, t463, fma(t280, t464, -s2_11) - s5_8));
-    let t249_f = fma(t352, t459, fma(dq6 * t340, t460, fma(t328, t461, t248_f)));
-    let t250_f = fma(t313, t492, fma(t290, t493, fma(t271, t494, t249_f)));
-    let t251_f = fma(t349, t489, fma(t337, t490, fma(t325, t491, t250_f)));
+    let t244_f = fma(t370, t476, fma(t291, t477, fma(t292, t478, -s5_6)));
+    let t245_f = fma(t387, t473, fma(dq6 * t43, t474, fma(t376, t475, t244_f)));
+    let t246_f = fma(
+        t415 * t476,
+        t526,
+        fma(t414 * t477, t527, fma(t413 * t478, t528, t245_f)),
+    );
+    let t247_f = fma(t371, t476, fma(t242, t477, fma(t243, t478, -s6_6)));
+    let t248_f = fma(t413 * t478, t538, fma(t382, t474, fma(t377, t475, t247_f)));
+    let t249_f = fma(
+        t416 * t475,
+        t535,
+        fma(t415 * t476, t536, fma(t414 * t477, t537, t248_f)),
+    );
+    let t250_f = fma(
+        2.0 * t358,
+        t486,
+        fma(2.0 * t362, t487, fma(-2.0, s1_7, 2.0 * t364 * t488) - p.q_weight[6]),
+    );
+    let t251_f = fma(
+        2.0 * t247,
+        t483,
+        fma(2.0 * t296, t484, fma(2.0 * t328, t485, t250_f)),
+    );
     let t252_f = fma(
-        t381 * t462,
-        t492,
-        fma(t380 * t463, t493, fma(t379 * t464, t494, t251_f)),
+        t415 * t486,
+        t486,
+        fma(t414 * t487, t487, fma(t413 * t488, t488, t251_f)),
     );
-    let t253_f = fma(t319, t462, fma(t306, t463, fma(t281, t464, -s2_12) - s6_8));
-    let t254_f = fma(t271, t504, fma(t341, t460, fma(t329, t461, t253_f)));
-    let t255_f = fma(t325, t501, fma(t313, t502, fma(t290, t503, t254_f)));
-    let t256_f = fma(t379 * t464, t504, fma(t349, t499, fma(t337, t500, t255_f)));
+    let t253_f = fma(t367, t486, fma(t365, t487, fma(t361, t488, -s1_8) - s2_7));
+    let t254_f = fma(t384, t483, fma(t379, t484, fma(t373, t485, t253_f)));
+    let t255_f = fma(t358, t496, fma(t362, t497, fma(t364, t498, t254_f)));
+    let t256_f = fma(t247, t493, fma(t296, t494, fma(t328, t495, t255_f)));
     let t257_f = fma(
-        t382 * t461,
-        t501,
-        fma(t381 * t462, t502, fma(t380 * t463, t503, t256_f)),
+        t415 * t486,
+        t496,
+        fma(t414 * t487, t497, fma(t413 * t488, t498, t256_f)),
     );
-    let t258_f = fma(
-        2.0 * t314,
-        t472,
-        fma(2.0 * t293, t473, fma(-2.0, s3_9, 2.0 * t275 * t474) - p.q_weight[8]),
+    let t258_f = fma(t368, t486, fma(t355, t487, fma(t356, t488, -s1_9) - s3_7));
+    let t259_f = fma(t385, t483, fma(t380, t484, fma(t374, t485, t258_f)));
+    let t260_f = fma(t358, t506, fma(t362, t507, fma(t364, t508, t259_f)));
+    let t261_f = fma(t247, t503, fma(t296, t504, fma(t328, t505, t260_f)));
+    let t262_f = fma(
+        t415 * t486,
+        t506,
+        fma(t414 * t487, t507, fma(t413 * t488, t508, t261_f)),
     );
-    let t259_f = fma(
-        2.0 * t350,
-        t469,
-        fma(2.0 * t338, t470, fma(2.0 * t326, t471, t258_f)),
+    let t263_f = fma(t369, t486, fma(t325, t487, fma(t326, t488, -s1_10) - s4_7));
+    let t264_f = fma(t386, t483, fma(t381, t484, fma(t375, t485, t263_f)));
+    let t265_f = fma(t358, t516, fma(t362, t517, fma(t364, t518, t264_f)));
+    let t266_f = fma(t247, t513, fma(t296, t514, fma(t328, t515, t265_f)));
+    let t267_f = fma(
+        t415 * t486,
+        t516,
+        fma(t414 * t487, t517, fma(t413 * t488, t518, t266_f)),
     );
-    let t260_f = fma(
-        t381 * t472,
-        t472,
-        fma(t380 * t473, t473, fma(t379 * t474, t474, t259_f)),
+    let t268_f = fma(t370, t486, fma(t291, t487, fma(t292, t488, -s1_11) - s5_7));
+    let t269_f = fma(t387, t483, fma(dq6 * t43, t484, fma(t376, t485, t268_f)));
+    let t270_f = fma(t358, t526, fma(t362, t527, fma(t364, t528, t269_f)));
+    let t271_f = fma(t247, t523, fma(t296, t524, fma(t328, t525, t270_f)));
+    let t272_f = fma(
+        t415 * t486,
+        t526,
+        fma(t414 * t487, t527, fma(t413 * t488, t528, t271_f)),
     );
-    let t261_f = fma(t317, t472, fma(t294, t473, fma(t278, t474, -s3_10) - s4_9));
-    let t262_f = fma(t351, t469, fma(t339, t470, fma(t327, t471, t261_f)));
-    let t263_f = fma(t314, t482, fma(t293, t483, fma(t275, t484, t262_f)));
-    let t264_f = fma(t350, t479, fma(t338, t480, fma(t326, t481, t263_f)));
-    let t265_f = fma(
-        t381 * t472,
-        t482,
-        fma(t380 * t473, t483, fma(t379 * t474, t484, t264_f)),
-    );
-    let t266_f = fma(t318, t472, fma(t301, t473, fma(t280, t474, -s3_11) - s5_9));
-    let t267_f = fma(t352, t469, fma(dq6 * t340, t470, fma(t328, t471, t266_f)));
-    let t268_f = fma(t314, t492, fma(t293, t493, fma(t275, t494, t267_f)));
-    let t269_f = fma(t350, t489, fma(t338, t490, fma(t326, t491, t268_f)));
-    let t270_f = fma(
-        t381 * t472,
-        t492,
-        fma(t380 * t473, t493, fma(t379 * t474, t494, t269_f)),
-    );
-    let t271_f = fma(t319, t472, fma(t306, t473, fma(t281, t474, -s3_12) - s6_9));
-    let t272_f = fma(t275, t504, fma(t341, t470, fma(t329, t471, t271_f)));
-    let t273_f = fma(t326, t501, fma(t314, t502, fma(t293, t503, t272_f)));
-    let t274_f = fma(t379 * t474, t504, fma(t350, t499, fma(t338, t500, t273_f)));
-    let t275_f = fma(
-        t382 * t471,
-        t501,
-        fma(t381 * t472, t502, fma(t380 * t473, t503, t274_f)),
-    );
-    let t276_f = fma(
-        2.0 * t317,
-        t482,
-        fma(2.0 * t294, t483, fma(-2.0, s4_10, 2.0 * t278 * t484) - p.q_weight[9]),
-    );
+    let t273_f = fma(t371, t486, fma(t242, t487, fma(t243, t488, -s1_12) - s6_7));
+    let t274_f = fma(t364, t538, fma(t382, t484, fma(t377, t485, t273_f)));
+    let t275_f = fma(t328, t535, fma(t358, t536, fma(t362, t537, t274_f)));
+    let t276_f = fma(t413 * t488, t538, fma(t247, t533, fma(t296, t534, t275_f)));
     let t277_f = fma(
-        2.0 * t351,
-        t479,
-        fma(2.0 * t339, t480, fma(2.0 * t327, t481, t276_f)),
+        t416 * t485,
+        t535,
+        fma(t415 * t486, t536, fma(t414 * t487, t537, t276_f)),
     );
     let t278_f = fma(
-        t381 * t482,
-        t482,
-        fma(t380 * t483, t483, fma(t379 * t484, t484, t277_f)),
+        2.0 * t367,
+        t496,
+        fma(2.0 * t365, t497, fma(-2.0, s2_8, 2.0 * t361 * t498) - p.q_weight[7]),
     );
-    let t279_f = fma(t318, t482, fma(t301, t483, fma(t280, t484, -s4_11) - s5_10));
-    let t280_f = fma(t352, t479, fma(dq6 * t340, t480, fma(t328, t481, t279_f)));
-    let t281_f = fma(t317, t492, fma(t294, t493, fma(t278, t494, t280_f)));
-    let t282_f = fma(t351, t489, fma(t339, t490, fma(t327, t491, t281_f)));
-    let t283_f = fma(
-        t381 * t482,
-        t492,
-        fma(t380 * t483, t493, fma(t379 * t484, t494, t282_f)),
+    let t279_f = fma(
+        2.0 * t384,
+        t493,
+        fma(2.0 * t379, t494, fma(2.0 * t373, t495, t278_f)),
     );
-    let t284_f = fma(t319, t482, fma(t306, t483, fma(t281, t484, -s4_12) - s6_10));
-    let t285_f = fma(t278, t504, fma(t341, t480, fma(t329, t481, t284_f)));
-    let t286_f = fma(t327, t501, fma(t317, t502, fma(t294, t503, t285_f)));
-    let t287_f = fma(t379 * t484, t504, fma(t351, t499, fma(t339, t500, t286_f)));
-    let t288_f = fma(
-        t382 * t481,
-        t501,
-        fma(t381 * t482, t502, fma(t380 * t483, t503, t287_f)),
+    let t280_f = fma(
+        t415 * t496,
+        t496,
+        fma(t414 * t497, t497, fma(t413 * t498, t498, t279_f)),
     );
-    let t289_f = fma(
-        2.0 * t318,
-        t492,
-        fma(2.0 * t301, t493, fma(-2.0, s5_11, 2.0 * t280 * t494) - p.q_weight[10]),
+    let t281_f = fma(t368, t496, fma(t355, t497, fma(t356, t498, -s2_9) - s3_8));
+    let t282_f = fma(t385, t493, fma(t380, t494, fma(t374, t495, t281_f)));
+    let t283_f = fma(t367, t506, fma(t365, t507, fma(t361, t508, t282_f)));
+    let t284_f = fma(t384, t503, fma(t379, t504, fma(t373, t505, t283_f)));
+    let t285_f = fma(
+        t415 * t496,
+        t506,
+        fma(t414 * t497, t507, fma(t413 * t498, t508, t284_f)),
     );
+    let t286_f = fma(t369, t496, fma(t325, t497, fma(t326, t498, -s2_10) - s4_8));
+    let t287_f = fma(t386, t493, fma(t381, t494, fma(t375, t495, t286_f)));
+    let t288_f = fma(t367, t516, fma(t365, t517, fma(t361, t518, t287_f)));
+    let t289_f = fma(t384, t513, fma(t379, t514, fma(t373, t515, t288_f)));
     let t290_f = fma(
-        2.0 * t352,
-        t489,
-        fma(2.0 * dq6 * t340, t490, fma(2.0 * t328, t491, t289_f)),
+        t415 * t496,
+        t516,
+        fma(t414 * t497, t517, fma(t413 * t498, t518, t289_f)),
     );
-    let t291_f = fma(
-        t381 * t492,
-        t492,
-        fma(t380 * t493, t493, fma(t379 * t494, t494, t290_f)),
+    let t291_f = fma(t370, t496, fma(t291, t497, fma(t292, t498, -s2_11) - s5_8));
+    let t292_f = fma(t387, t493, fma(dq6 * t43, t494, fma(t376, t495, t291_f)));
+    let t293_f = fma(t367, t526, fma(t365, t527, fma(t361, t528, t292_f)));
+    let t294_f = fma(t384, t523, fma(t379, t524, fma(t373, t525, t293_f)));
+    let t295_f = fma(
+        t415 * t496,
+        t526,
+        fma(t414 * t497, t527, fma(t413 * t498, t528, t294_f)),
     );
-    let t292_f = fma(t319, t492, fma(t306, t493, fma(t281, t494, -s5_12) - s6_11));
-    let t293_f = fma(t280, t504, fma(t341, t490, fma(t329, t491, t292_f)));
-    let t294_f = fma(t328, t501, fma(t318, t502, fma(t301, t503, t293_f)));
-    let t295_f = fma(t379 * t494, t504, fma(t352, t499, fma(dq6 * t340, t500, t294_f)));
-    let t296_f = fma(
-        t382 * t491,
-        t501,
-        fma(t381 * t492, t502, fma(t380 * t493, t503, t295_f)),
+    let t296_f = fma(t371, t496, fma(t242, t497, fma(t243, t498, -s2_12) - s6_8));
+    let t297_f = fma(t361, t538, fma(t382, t494, fma(t377, t495, t296_f)));
+    let t298_f = fma(t373, t535, fma(t367, t536, fma(t365, t537, t297_f)));
+    let t299_f = fma(t413 * t498, t538, fma(t384, t533, fma(t379, t534, t298_f)));
+    let t300_f = fma(
+        t416 * t495,
+        t535,
+        fma(t415 * t496, t536, fma(t414 * t497, t537, t299_f)),
     );
-    let t297_f = fma(
-        2.0 * t319,
-        t502,
-        fma(2.0 * t306, t503, fma(-2.0, s6_12, 2.0 * t281 * t504) - p.q_weight[11]),
+    let t301_f = fma(
+        2.0 * t368,
+        t506,
+        fma(2.0 * t355, t507, fma(-2.0, s3_9, 2.0 * t356 * t508) - p.q_weight[8]),
     );
-    let t298_f = fma(
-        t379 * t504,
-        t504,
-        fma(2.0 * t341, t500, fma(2.0 * t329, t501, t297_f)),
+    let t302_f = fma(
+        2.0 * t385,
+        t503,
+        fma(2.0 * t380, t504, fma(2.0 * t374, t505, t301_f)),
     );
-    let t299_f = fma(
-        t382 * t501,
-        t501,
-        fma(t381 * t502, t502, fma(t380 * t503, t503, t298_f)),
+    let t303_f = fma(
+        t415 * t506,
+        t506,
+        fma(t414 * t507, t507, fma(t413 * t508, t508, t302_f)),
+    );
+    let t304_f = fma(t369, t506, fma(t325, t507, fma(t326, t508, -s3_10) - s4_9));
+    let t305_f = fma(t386, t503, fma(t381, t504, fma(t375, t505, t304_f)));
+    let t306_f = fma(t368, t516, fma(t355, t517, fma(t356, t518, t305_f)));
+    let t307_f = fma(t385, t513, fma(t380, t514, fma(t374, t515, t306_f)));
+    let t308_f = fma(
+        t415 * t506,
+        t516,
+        fma(t414 * t507, t517, fma(t413 * t508, t518, t307_f)),
+    );
+    let t309_f = fma(t370, t506, fma(t291, t507, fma(t292, t508, -s3_11) - s5_9));
+    let t310_f = fma(t387, t503, fma(dq6 * t43, t504, fma(t376, t505, t309_f)));
+    let t311_f = fma(t368, t526, fma(t355, t527, fma(t356, t528, t310_f)));
+    let t312_f = fma(t385, t523, fma(t380, t524, fma(t374, t525, t311_f)));
+    let t313_f = fma(
+        t415 * t506,
+        t526,
+        fma(t414 * t507, t527, fma(t413 * t508, t528, t312_f)),
+    );
+    let t314_f = fma(t371, t506, fma(t242, t507, fma(t243, t508, -s3_12) - s6_9));
+    let t315_f = fma(t356, t538, fma(t382, t504, fma(t377, t505, t314_f)));
+    let t316_f = fma(t374, t535, fma(t368, t536, fma(t355, t537, t315_f)));
+    let t317_f = fma(t413 * t508, t538, fma(t385, t533, fma(t380, t534, t316_f)));
+    let t318_f = fma(
+        t416 * t505,
+        t535,
+        fma(t415 * t506, t536, fma(t414 * t507, t537, t317_f)),
+    );
+    let t319_f = fma(
+        2.0 * t369,
+        t516,
+        fma(2.0 * t325, t517, fma(-2.0, s4_10, 2.0 * t326 * t518) - p.q_weight[9]),
+    );
+    let t320_f = fma(
+        2.0 * t386,
+        t513,
+        fma(2.0 * t381, t514, fma(2.0 * t375, t515, t319_f)),
+    );
+    let t321_f = fma(
+        t415 * t516,
+        t516,
+        fma(t414 * t517, t517, fma(t413 * t518, t518, t320_f)),
+    );
+    let t322_f = fma(t370, t516, fma(t291, t517, fma(t292, t518, -s4_11) - s5_10));
+    let t323_f = fma(t387, t513, fma(dq6 * t43, t514, fma(t376, t515, t322_f)));
+    let t324_f = fma(t369, t526, fma(t325, t527, fma(t326, t528, t323_f)));
+    let t325_f = fma(t386, t523, fma(t381, t524, fma(t375, t525, t324_f)));
+    let t326_f = fma(
+        t415 * t516,
+        t526,
+        fma(t414 * t517, t527, fma(t413 * t518, t528, t325_f)),
+    );
+    let t327_f = fma(t371, t516, fma(t242, t517, fma(t243, t518, -s4_12) - s6_10));
+    let t328_f = fma(t326, t538, fma(t382, t514, fma(t377, t515, t327_f)));
+    let t329_f = fma(t375, t535, fma(t369, t536, fma(t325, t537, t328_f)));
+    let t330_f = fma(t413 * t518, t538, fma(t386, t533, fma(t381, t534, t329_f)));
+    let t331_f = fma(
+        t416 * t515,
+        t535,
+        fma(t415 * t516, t536, fma(t414 * t517, t537, t330_f)),
+    );
+    let t332_f = fma(
+        2.0 * t370,
+        t526,
+        fma(2.0 * t291, t527, fma(-2.0, s5_11, 2.0 * t292 * t528) - p.q_weight[10]),
+    );
+    let t333_f = fma(
+        2.0 * t387,
+        t523,
+        fma(2.0 * dq6 * t43, t524, fma(2.0 * t376, t525, t332_f)),
+    );
+    let t334_f = fma(
+        t415 * t526,
+        t526,
+        fma(t414 * t527, t527, fma(t413 * t528, t528, t333_f)),
+    );
+    let t335_f = fma(t371, t526, fma(t242, t527, fma(t243, t528, -s5_12) - s6_11));
+    let t336_f = fma(t292, t538, fma(t382, t524, fma(t377, t525, t335_f)));
+    let t337_f = fma(t376, t535, fma(t370, t536, fma(t291, t537, t336_f)));
+    let t338_f = fma(t413 * t528, t538, fma(t387, t533, fma(dq6 * t43, t534, t337_f)));
+    let t339_f = fma(
+        t416 * t525,
+        t535,
+        fma(t415 * t526, t536, fma(t414 * t527, t537, t338_f)),
+    );
+    let t340_f = fma(
+        2.0 * t371,
+        t536,
+        fma(2.0 * t242, t537, fma(-2.0, s6_12, 2.0 * t243 * t538) - p.q_weight[11]),
+    );
+    let t341_f = fma(
+        t413 * t538,
+        t538,
+        fma(2.0 * t382, t534, fma(2.0 * t377, t535, t340_f)),
+    );
+    let t342_f = fma(
+        t416 * t535,
+        t535,
+        fma(t415 * t536, t536, fma(t414 * t537, t537, t341_f)),
     );
     [
-        fma(t384 * t389, t389, fma(t383 * t390, t390, fma(t382 * t391, t391, t78_f))),
-        fma(t384 * t389, t399, fma(t383 * t390, t400, t79_f)),
-        fma(t384 * t389, t409, fma(t383 * t390, t410, t80_f)),
-        fma(t384 * t389, t419, fma(t383 * t390, t420, t81_f)),
-        fma(t384 * t389, t429, fma(t383 * t390, t430, t82_f)),
-        fma(t384 * t389, t439, fma(t383 * t390, t440, t83_f)),
-        fma(t384 * t389, t449, fma(t383 * t390, t450, fma(t382 * t391, t451, t86_f))),
-        fma(t384 * t389, t459, fma(t383 * t390, t460, fma(t382 * t391, t461, t89_f))),
-        fma(t384 * t389, t469, fma(t383 * t390, t470, fma(t382 * t391, t471, t92_f))),
-        fma(t384 * t389, t479, fma(t383 * t390, t480, fma(t382 * t391, t481, t95_f))),
-        fma(t384 * t389, t489, fma(t383 * t390, t490, fma(t382 * t391, t491, t98_f))),
-        fma(t384 * t389, t499, fma(t383 * t390, t500, t101_f)),
-        fma(t384 * t399, t399, fma(t383 * t400, t400, fma(t382 * t401, t401, t102_f))),
-        fma(t384 * t399, t409, fma(t383 * t400, t410, t103_f)),
-        fma(t384 * t399, t419, fma(t383 * t400, t420, t104_f)),
-        fma(t384 * t399, t429, fma(t383 * t400, t430, t105_f)),
-        fma(t384 * t399, t439, fma(t383 * t400, t440, t106_f)),
-        fma(t384 * t399, t449, fma(t383 * t400, t450, fma(t382 * t401, t451, t109_f))),
-        fma(t384 * t399, t459, fma(t383 * t400, t460, fma(t382 * t401, t461, t112_f))),
-        fma(t384 * t399, t469, fma(t383 * t400, t470, fma(t382 * t401, t471, t115_f))),
-        fma(t384 * t399, t479, fma(t383 * t400, t480, fma(t382 * t401, t481, t118_f))),
-        fma(t384 * t399, t489, fma(t383 * t400, t490, fma(t382 * t401, t491, t121_f))),
-        fma(t384 * t399, t499, fma(t383 * t400, t500, t124_f)),
-        fma(t384 * t409, t409, fma(t383 * t410, t410, fma(t382 * t411, t411, t125_f))),
-        fma(t384 * t409, t419, fma(t383 * t410, t420, t126_f)),
-        fma(t384 * t409, t429, fma(t383 * t410, t430, t127_f)),
-        fma(t384 * t409, t439, fma(t383 * t410, t440, t128_f)),
-        fma(t384 * t409, t449, fma(t383 * t410, t450, fma(t382 * t411, t451, t131_f))),
-        fma(t384 * t409, t459, fma(t383 * t410, t460, fma(t382 * t411, t461, t134_f))),
-        fma(t384 * t409, t469, fma(t383 * t410, t470, fma(t382 * t411, t471, t137_f))),
-        fma(t384 * t409, t479, fma(t383 * t410, t480, fma(t382 * t411, t481, t140_f))),
-        fma(t384 * t409, t489, fma(t383 * t410, t490, fma(t382 * t411, t491, t143_f))),
-        fma(t384 * t409, t499, fma(t383 * t410, t500, t146_f)),
-        fma(t384 * t419, t419, fma(t383 * t420, t420, fma(t382 * t421, t421, t147_f))),
-        fma(t384 * t419, t429, fma(t383 * t420, t430, t148_f)),
-        fma(t384 * t419, t439, fma(t383 * t420, t440, t149_f)),
-        fma(t384 * t419, t449, fma(t383 * t420, t450, fma(t382 * t421, t451, t152_f))),
-        fma(t384 * t419, t459, fma(t383 * t420, t460, fma(t382 * t421, t461, t155_f))),
-        fma(t384 * t419, t469, fma(t383 * t420, t470, fma(t382 * t421, t471, t158_f))),
-        fma(t384 * t419, t479, fma(t383 * t420, t480, fma(t382 * t421, t481, t161_f))),
-        fma(t384 * t419, t489, fma(t383 * t420, t490, fma(t382 * t421, t491, t164_f))),
-        fma(t384 * t419, t499, fma(t383 * t420, t500, t167_f)),
-        fma(t384 * t429, t429, fma(t383 * t430, t430, fma(t382 * t431, t431, t168_f))),
-        fma(t384 * t429, t439, fma(t383 * t430, t440, t169_f)),
-        fma(t384 * t429, t449, fma(t383 * t430, t450, fma(t382 * t431, t451, t172_f))),
-        fma(t384 * t429, t459, fma(t383 * t430, t460, fma(t382 * t431, t461, t175_f))),
-        fma(t384 * t429, t469, fma(t383 * t430, t470, fma(t382 * t431, t471, t178_f))),
-        fma(t384 * t429, t479, fma(t383 * t430, t480, fma(t382 * t431, t481, t181_f))),
-        fma(t384 * t429, t489, fma(t383 * t430, t490, fma(t382 * t431, t491, t184_f))),
-        fma(t384 * t429, t499, fma(t383 * t430, t500, t187_f)),
-        fma(t384 * t439, t439, fma(t383 * t440, t440, fma(t382 * t441, t441, t188_f))),
-        fma(t384 * t439, t449, fma(t383 * t440, t450, fma(t382 * t441, t451, t191_f))),
-        fma(t384 * t439, t459, fma(t383 * t440, t460, fma(t382 * t441, t461, t194_f))),
-        fma(t384 * t439, t469, fma(t383 * t440, t470, fma(t382 * t441, t471, t197_f))),
-        fma(t384 * t439, t479, fma(t383 * t440, t480, fma(t382 * t441, t481, t200_f))),
-        fma(t384 * t439, t489, fma(t383 * t440, t490, fma(t382 * t441, t491, t203_f))),
-        fma(t384 * t439, t499, fma(t383 * t440, t500, t206_f)),
-        fma(t384 * t449, t449, fma(t383 * t450, t450, fma(t382 * t451, t451, t209_f))),
-        fma(t384 * t449, t459, fma(t383 * t450, t460, fma(t382 * t451, t461, t214_f))),
-        fma(t384 * t449, t469, fma(t383 * t450, t470, fma(t382 * t451, t471, t219_f))),
-        fma(t384 * t449, t479, fma(t383 * t450, t480, fma(t382 * t451, t481, t224_f))),
-        fma(t384 * t449, t489, fma(t383 * t450, t490, fma(t382 * t451, t491, t229_f))),
-        fma(t384 * t449, t499, fma(t383 * t450, t500, t234_f)),
-        fma(t384 * t459, t459, fma(t383 * t460, t460, fma(t382 * t461, t461, t237_f))),
-        fma(t384 * t459, t469, fma(t383 * t460, t470, fma(t382 * t461, t471, t242_f))),
-        fma(t384 * t459, t479, fma(t383 * t460, t480, fma(t382 * t461, t481, t247_f))),
-        fma(t384 * t459, t489, fma(t383 * t460, t490, fma(t382 * t461, t491, t252_f))),
-        fma(t384 * t459, t499, fma(t383 * t460, t500, t257_f)),
-        fma(t384 * t469, t469, fma(t383 * t470, t470, fma(t382 * t471, t471, t260_f))),
-        fma(t384 * t469, t479, fma(t383 * t470, t480, fma(t382 * t471, t481, t265_f))),
-        fma(t384 * t469, t489, fma(t383 * t470, t490, fma(t382 * t471, t491, t270_f))),
-        fma(t384 * t469, t499, fma(t383 * t470, t500, t275_f)),
-        fma(t384 * t479, t479, fma(t383 * t480, t480, fma(t382 * t481, t481, t278_f))),
-        fma(t384 * t479, t489, fma(t383 * t480, t490, fma(t382 * t481, t491, t283_f))),
-        fma(t384 * t479, t499, fma(t383 * t480, t500, t288_f)),
-        fma(t384 * t489, t489, fma(t383 * t490, t490, fma(t382 * t491, t491, t291_f))),
-        fma(t384 * t489, t499, fma(t383 * t490, t500, t296_f)),
-        fma(t384 * t499, t499, fma(t383 * t500, t500, t299_f)),
+        fma(t418 * t423, t423, fma(t417 * t424, t424, fma(t416 * t425, t425, t121_f))),
+        fma(t418 * t423, t433, fma(t417 * t424, t434, t122_f)),
+        fma(t418 * t423, t443, fma(t417 * t424, t444, t123_f)),
+        fma(t418 * t423, t453, fma(t417 * t424, t454, t124_f)),
+        fma(t418 * t423, t463, fma(t417 * t424, t464, t125_f)),
+        fma(t418 * t423, t473, fma(t417 * t424, t474, t126_f)),
+        fma(t418 * t423, t483, fma(t417 * t424, t484, fma(t416 * t425, t485, t129_f))),
+        fma(t418 * t423, t493, fma(t417 * t424, t494, fma(t416 * t425, t495, t132_f))),
+        fma(t418 * t423, t503, fma(t417 * t424, t504, fma(t416 * t425, t505, t135_f))),
+        fma(t418 * t423, t513, fma(t417 * t424, t514, fma(t416 * t425, t515, t138_f))),
+        fma(t418 * t423, t523, fma(t417 * t424, t524, fma(t416 * t425, t525, t141_f))),
+        fma(t418 * t423, t533, fma(t417 * t424, t534, t144_f)),
+        fma(t418 * t433, t433, fma(t417 * t434, t434, fma(t416 * t435, t435, t145_f))),
+        fma(t418 * t433, t443, fma(t417 * t434, t444, t146_f)),
+        fma(t418 * t433, t453, fma(t417 * t434, t454, t147_f)),
+        fma(t418 * t433, t463, fma(t417 * t434, t464, t148_f)),
+        fma(t418 * t433, t473, fma(t417 * t434, t474, t149_f)),
+        fma(t418 * t433, t483, fma(t417 * t434, t484, fma(t416 * t435, t485, t152_f))),
+        fma(t418 * t433, t493, fma(t417 * t434, t494, fma(t416 * t435, t495, t155_f))),
+        fma(t418 * t433, t503, fma(t417 * t434, t504, fma(t416 * t435, t505, t158_f))),
+        fma(t418 * t433, t513, fma(t417 * t434, t514, fma(t416 * t435, t515, t161_f))),
+        fma(t418 * t433, t523, fma(t417 * t434, t524, fma(t416 * t435, t525, t164_f))),
+        fma(t418 * t433, t533, fma(t417 * t434, t534, t167_f)),
+        fma(t418 * t443, t443, fma(t417 * t444, t444, fma(t416 * t445, t445, t168_f))),
+        fma(t418 * t443, t453, fma(t417 * t444, t454, t169_f)),
+        fma(t418 * t443, t463, fma(t417 * t444, t464, t170_f)),
+        fma(t418 * t443, t473, fma(t417 * t444, t474, t171_f)),
+        fma(t418 * t443, t483, fma(t417 * t444, t484, fma(t416 * t445, t485, t174_f))),
+        fma(t418 * t443, t493, fma(t417 * t444, t494, fma(t416 * t445, t495, t177_f))),
+        fma(t418 * t443, t503, fma(t417 * t444, t504, fma(t416 * t445, t505, t180_f))),
+        fma(t418 * t443, t513, fma(t417 * t444, t514, fma(t416 * t445, t515, t183_f))),
+        fma(t418 * t443, t523, fma(t417 * t444, t524, fma(t416 * t445, t525, t186_f))),
+        fma(t418 * t443, t533, fma(t417 * t444, t534, t189_f)),
+        fma(t418 * t453, t453, fma(t417 * t454, t454, fma(t416 * t455, t455, t190_f))),
+        fma(t418 * t453, t463, fma(t417 * t454, t464, t191_f)),
+        fma(t418 * t453, t473, fma(t417 * t454, t474, t192_f)),
+        fma(t418 * t453, t483, fma(t417 * t454, t484, fma(t416 * t455, t485, t195_f))),
+        fma(t418 * t453, t493, fma(t417 * t454, t494, fma(t416 * t455, t495, t198_f))),
+        fma(t418 * t453, t503, fma(t417 * t454, t504, fma(t416 * t455, t505, t201_f))),
+        fma(t418 * t453, t513, fma(t417 * t454, t514, fma(t416 * t455, t515, t204_f))),
+        fma(t418 * t453, t523, fma(t417 * t454, t524, fma(t416 * t455, t525, t207_f))),
+        fma(t418 * t453, t533, fma(t417 * t454, t534, t210_f)),
+        fma(t418 * t463, t463, fma(t417 * t464, t464, fma(t416 * t465, t465, t211_f))),
+        fma(t418 * t463, t473, fma(t417 * t464, t474, t212_f)),
+        fma(t418 * t463, t483, fma(t417 * t464, t484, fma(t416 * t465, t485, t215_f))),
+        fma(t418 * t463, t493, fma(t417 * t464, t494, fma(t416 * t465, t495, t218_f))),
+        fma(t418 * t463, t503, fma(t417 * t464, t504, fma(t416 * t465, t505, t221_f))),
+        fma(t418 * t463, t513, fma(t417 * t464, t514, fma(t416 * t465, t515, t224_f))),
+        fma(t418 * t463, t523, fma(t417 * t464, t524, fma(t416 * t465, t525, t227_f))),
+        fma(t418 * t463, t533, fma(t417 * t464, t534, t230_f)),
+        fma(t418 * t473, t473, fma(t417 * t474, t474, fma(t416 * t475, t475, t231_f))),
+        fma(t418 * t473, t483, fma(t417 * t474, t484, fma(t416 * t475, t485, t234_f))),
+        fma(t418 * t473, t493, fma(t417 * t474, t494, fma(t416 * t475, t495, t237_f))),
+        fma(t418 * t473, t503, fma(t417 * t474, t504, fma(t416 * t475, t505, t240_f))),
+        fma(t418 * t473, t513, fma(t417 * t474, t514, fma(t416 * t475, t515, t243_f))),
+        fma(t418 * t473, t523, fma(t417 * t474, t524, fma(t416 * t475, t525, t246_f))),
+        fma(t418 * t473, t533, fma(t417 * t474, t534, t249_f)),
+        fma(t418 * t483, t483, fma(t417 * t484, t484, fma(t416 * t485, t485, t252_f))),
+        fma(t418 * t483, t493, fma(t417 * t484, t494, fma(t416 * t485, t495, t257_f))),
+        fma(t418 * t483, t503, fma(t417 * t484, t504, fma(t416 * t485, t505, t262_f))),
+        fma(t418 * t483, t513, fma(t417 * t484, t514, fma(t416 * t485, t515, t267_f))),
+        fma(t418 * t483, t523, fma(t417 * t484, t524, fma(t416 * t485, t525, t272_f))),
+        fma(t418 * t483, t533, fma(t417 * t484, t534, t277_f)),
+        fma(t418 * t493, t493, fma(t417 * t494, t494, fma(t416 * t495, t495, t280_f))),
+        fma(t418 * t493, t503, fma(t417 * t494, t504, fma(t416 * t495, t505, t285_f))),
+        fma(t418 * t493, t513, fma(t417 * t494, t514, fma(t416 * t495, t515, t290_f))),
+        fma(t418 * t493, t523, fma(t417 * t494, t524, fma(t416 * t495, t525, t295_f))),
+        fma(t418 * t493, t533, fma(t417 * t494, t534, t300_f)),
+        fma(t418 * t503, t503, fma(t417 * t504, t504, fma(t416 * t505, t505, t303_f))),
+        fma(t418 * t503, t513, fma(t417 * t504, t514, fma(t416 * t505, t515, t308_f))),
+        fma(t418 * t503, t523, fma(t417 * t504, t524, fma(t416 * t505, t525, t313_f))),
+        fma(t418 * t503, t533, fma(t417 * t504, t534, t318_f)),
+        fma(t418 * t513, t513, fma(t417 * t514, t514, fma(t416 * t515, t515, t321_f))),
+        fma(t418 * t513, t523, fma(t417 * t514, t524, fma(t416 * t515, t525, t326_f))),
+        fma(t418 * t513, t533, fma(t417 * t514, t534, t331_f)),
+        fma(t418 * t523, t523, fma(t417 * t524, t524, fma(t416 * t525, t525, t334_f))),
+        fma(t418 * t523, t533, fma(t417 * t524, t534, t339_f)),
+        fma(t418 * t533, t533, fma(t417 * t534, t534, t342_f)),
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -6103,392 +4726,310 @@ pub fn control(
     let t7 = q5.sin();
     let t8 = q6.cos();
     let t9 = q6.sin();
-    let t10 = t2 * t5;
-    let t11 = t3 * t4;
-    let t12 = -t10 - t11;
-    let t13 = t2 * t4;
-    let t14 = t3 * t5;
-    let t15 = t13 - t14;
-    let t16 = t14 - t13;
-    let t17 = p.o2y + p.o3y + p.o5y;
-    let t18 = t5 * t6 * t8;
-    let t19 = t4 * t9;
-    let t20 = -t18 - t19;
-    let t21 = t4 * t6 * t8;
-    let t22 = t5 * t9;
-    let t23 = t22 - t21;
-    let t24 = p.m2 * p.c2z * p.c2z;
-    let t25 = p.o3z * t2;
-    let t26 = p.m3 * p.c3z * p.c3z;
-    let t27 = p.o4z * t5;
-    let t28 = p.i6yy * t6;
-    let t29 = p.i6xx * t9 * t9;
-    let t30 = p.o6z * p.o6z * p.m6;
-    let t31 = t9 * t9;
-    let t32 = p.i6zz * t9 * t9;
-    let t33 = 1.0 - t31;
-    let t34 = fma(p.i6xx, t33, p.i5xx - p.i5yy - p.i6yy + t32);
-    let t35 = t7 * t7 * t34;
-    let t36 = fma(2.0, t31, -1.0);
-    let t37 = p.i6xx * t36;
-    let t38 = fma(-2.0, t31, 1.0);
-    let t39 = p.i6zz * t38;
-    let t40 = p.i4zz - p.i4xx - p.i5xx + p.i5zz - t30 + t35 + t37 + t39;
-    let t41 = t5 * t40;
-    let t42 = p.i6zz - p.i6xx;
-    let t43 = t4 * t6 * t8 * t9 * t42;
-    let t44 = p.o4z * p.o6z * p.m6;
-    let t45 = fma(2.0, t43, t41) + t44;
-    let t46 = p.i6xx - p.i6zz;
-    let t47 = fma(2.0 * t5 * t6 * t8 * t9, t46, t4 * t40);
-    let t48 = fma(p.i6xx, t31 - 1.0, p.i5yy - p.i5xx + p.i6yy - t32);
-    let t49 = t7 * t7 * t48;
-    let t50 = p.i6xx * t38;
-    let t51 = p.i6zz * t36;
-    let t52 = p.i4xx - p.i4zz + p.i5xx - p.i5zz + t30 + t49 + t50 + t51;
-    let t53 = t5 * t52;
-    let t54 = t4 * t6 * t8 * t9 * t46;
-    let t55 = -p.m4 - p.m5 - p.m6;
-    let t56 = p.o4z * t55;
-    let t57 = p.o4z * p.o4z * t55;
-    let t58 = p.m3 * p.c3z;
-    let t59 = t56 - t58;
-    let t60 = p.o4z * p.o6z * p.m6 * t4;
-    let t61 = fma(t6 * t8 * t9, t42, t60);
-    let t62 = p.m4 + p.m5 + p.m6;
-    let t63 = p.o4z * t62;
-    let t64 = p.o4z * p.o4z * t62;
-    let t65 = p.o3z * p.o6z * p.m6 * t4;
-    let t66 = p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6);
-    let t67 = p.o6z * p.m6 * (-p.o4z - t25);
-    let t68 = t5 * t5;
-    let t69 = p.m3 + p.m4 + p.m5 + p.m6;
-    let t70 = p.o3y * t69;
-    let t71 = p.m5 + p.m6;
-    let t72 = p.o5y * t71;
-    let t73 = p.o3z * t69;
-    let t74 = p.i6zz * t33;
-    let t75 = -p.o2y - p.o3y - p.o5y;
+    let t10 = p.i6yy * t6;
+    let t11 = -t1;
+    let t12 = t0;
+    let t13 = -t0;
+    let t14 = t2 * t11;
+    let t15 = t3 * t11;
+    let t16 = fma(-t3, t12, t14);
+    let t17 = fma(t2, t12, t15);
+    let t18 = p.o3z * t12;
+    let t19 = p.o2y + p.o3y;
+    let t20 = fma(t2, t13, -t15);
+    let t21 = fma(t3, t13, t14);
+    let t22 = p.o3z * t11;
+    let t23 = fma(-t4, t17, -t5 * t16);
+    let t24 = fma(-t5, t17, t4 * t16);
+    let t25 = fma(p.o4z, t17, t18);
+    let t26 = fma(-t4, t21, -t5 * t20);
+    let t27 = fma(-t5, t21, t4 * t20);
+    let t28 = fma(p.o4z, t21, t22);
+    let t29 = t6 * t23;
+    let t30 = -t7 * t23;
+    let t31 = t7;
+    let t32 = t6;
+    let t33 = p.o5y + t19;
+    let t34 = t6 * t26;
+    let t35 = -t7 * t26;
+    let t36 = fma(-t9, t24, t8 * t29);
+    let t37 = fma(t8, t24, t9 * t29);
+    let t38 = fma(p.o6z, t24, t25);
+    let t39 = t8 * t31;
+    let t40 = t9 * t31;
+    let t41 = fma(-t9, t27, t8 * t34);
+    let t42 = fma(t8, t27, t9 * t34);
+    let t43 = fma(p.o6z, t27, t28);
+    let t44 = p.m3 * p.c3z;
+    let t45 = p.o6z * p.m6 * t5;
+    let t46 = p.c2z * t12;
+    let t47 = p.c2z * t11;
+    let t48 = p.o2y * p.m2;
+    let t49 = p.m2 * fma(t47, t47, fma(p.o2y, p.o2y, t46 * t46));
+    let t50 = -t22;
+    let t51 = fma(p.c3z, t17, t18);
+    let t52 = fma(p.c3z, t21, t22);
+    let t53 = p.m3 * t19;
+    let t54 = p.m3 * t52;
+    let t55 = t19 * t19;
+    let t56 = p.m3 * fma(t52, t52, fma(t51, t51, t55));
+    let t57 = -t28;
+    let t58 = p.m4 * t19;
+    let t59 = p.m4 * t28;
+    let t60 = t25 * t25;
+    let t61 = t28 * t28;
+    let t62 = p.m4 * (t55 + t60 + t61);
+    let t63 = t27 * t33;
+    let t64 = -t24 * t33;
+    let t65 = p.m5 * t25;
+    let t66 = p.m5 * t33;
+    let t67 = p.m5 * t28;
+    let t68 = t33 * t33;
+    let t69 = p.m5 * (t60 + t61 + t68);
+    let t70 = fma(-t32, t43, t33 * t35);
+    let t71 = p.m6 * t38;
+    let t72 = p.m6 * t33;
+    let t73 = p.m6 * t43;
+    let t74 = p.m6 * fma(t43, t43, fma(t38, t38, t68));
+    let t75 = fma(
+        -t33,
+        t71,
+        fma(p.i6zz * t37, t40, fma(p.i6yy * t30, t32, p.i6xx * t36 * t39)),
+    );
     let t76 = fma(
-        p.m3 * p.c3z,
-        p.o2y + p.o3y,
-        fma(
-            p.o6z * p.m6 * t5,
-            t75,
-            fma(
-                t7,
-                fma(t5 * t8 * t9, t42, t4 * t6 * t34),
-                p.o4z * fma(p.o3y, t62, fma(p.o2y, t62, t72)),
-            ),
-        ),
+        -t43,
+        t71,
+        fma(p.i6zz * t37, t42, fma(p.i6yy * t30, t35, p.i6xx * t36 * t41)),
     );
-    let t77 = t2 * t76;
-    let t78 = t3
-        * fma(p.o6z * p.m6 * t4, t75, t7 * fma(t4 * t8 * t9, t42, t5 * t6 * t48));
-    let t79 = t0
-        * fma(
-            t2,
-            fma(p.o6z * p.m6 * t4, t17, t7 * fma(t4 * t8 * t9, t46, t5 * t6 * t34)),
-            t3 * t76,
-        );
-    let t80 = t10 + t11;
-    let t81 = fma(t1, t80, t0 * t16);
-    let t82 = p.i6zz * t81;
-    let t83 = t18 + t19;
-    let t84 = t21 - t22;
-    let t85 = p.o6z * p.m6 * t5;
-    let t86 = t58 + t63 - t85;
-    let t87 = p.o6z * p.m6 * t3 * t4;
-    let t88 = p.o4z * fma(-2.0, t85, t63);
-    let t89 = t7 * t8 * t9 * t42;
-    let t90 = p.g * t2 * (t56 - t58 + t85);
-    let t91 = t1 * fma(p.g * p.o6z * p.m6 * t2, t4, p.g * t3 * t86);
-    let t0_f = fma(
-        t5,
-        fma(2.0, t67, fma(2.0, t54, t53)),
-        fma(
-            t3,
-            fma(
-                2.0 * t2,
-                fma(
-                    t5,
-                    fma(2.0 * t5 * t6 * t8 * t9, t42, t4 * t52),
-                    fma(t6 * t8 * t9, t46, -t60),
-                ),
-                fma(
-                    -2.0,
-                    t65,
-                    t3
-                        * fma(
-                            2.0 * t5,
-                            t45,
-                            p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t26
-                                + t30 + t49 + t50 + t51 + t57,
-                        ),
-                ),
-            ),
-            fma(
-                t1,
-                fma(
-                    2.0 * t0,
-                    fma(
-                        t6 * t8 * t9,
-                        fma(p.i6zz, fma(2.0, t68, -1.0), p.i6xx * fma(-2.0, t68, 1.0)),
-                        t4 * (t53 + t67),
-                    ),
-                    fma(
-                        t1,
-                        fma(
-                            p.o3z,
-                            fma(2.0 * t2, t59, t66),
-                            fma(
-                                2.0 * t5,
-                                fma(p.o6z * p.m6, p.o4z + t25, fma(2.0, t43, t41)),
-                                p.i2zz - p.i2xx - p.i3xx + p.i3zz + p.i4xx - p.i4zz + p.i5xx
-                                    - p.i5zz - t24 - t26 + t30 + t49 + t50 + t51 + t57,
-                            ),
-                        ),
-                        2.0 * t3
-                            * fma(
-                                t1,
-                                fma(
-                                    2.0 * t2,
-                                    t61,
-                                    t3
-                                        * (p.i3xx - p.i3zz - p.i4xx + p.i4zz - p.i5xx + p.i5zz + t26
-                                            - t30 + t35 + t37 + t39 + t64),
-                                ) + t65,
-                                fma(
-                                    t0,
-                                    fma(
-                                        2.0 * t3,
-                                        t61,
-                                        fma(
-                                            p.o3z,
-                                            t59,
-                                            t2
-                                                * (p.i3zz - p.i3xx + p.i4xx - p.i4zz + p.i5xx - p.i5zz - t26
-                                                    + t30 + t49 + t50 + t51 + t57),
-                                        ),
-                                    ),
-                                    t5
-                                        * fma(
-                                            2.0 * t1,
-                                            fma(t2, t47, t3 * fma(2.0, t54, t53 - t44)),
-                                            t0
-                                                * fma(
-                                                    p.o3z * p.o6z,
-                                                    p.m6,
-                                                    fma(2.0 * t3, t47, 2.0 * t2 * t45),
-                                                ),
-                                        ),
-                                ),
-                            ),
-                    ),
-                ),
-                p.i1zz + p.i2xx + p.i3xx + p.i4zz + p.i5zz + t24 + t26 + t29 + t64,
-            ),
-        ),
+    let t77 = fma(
+        -t33,
+        t72,
+        fma(p.i6zz * t40, t40, fma(p.i6yy * t32, t32, p.i6xx * t39 * t39)) + t74,
     );
-    let t1_f = fma(
-        p.o3y,
-        fma(2.0, t72, t70),
-        fma(
-            p.o3z,
-            fma(2.0 * t2, t58 + t63, t73),
-            fma(
-                p.o2y,
-                fma(2.0, t72, fma(2.0, t70, p.o2y * (p.m2 + p.m3 + p.m4 + p.m5 + p.m6))),
-                t0_f,
-            ),
-        ),
+    let t78 = fma(
+        -t43,
+        t72,
+        fma(p.i6zz * t40, t42, fma(p.i6yy * t32, t35, p.i6xx * t39 * t41)),
     );
-    let t92 = fma(p.o5y * p.o5y, t71, t1_f) + t74;
-    let t93 = 1.0 / t92;
-    let t94 = fma(
-        t1,
-        fma(p.o2y * p.m2, p.c2z, fma(p.o3z, fma(p.o2y, t69, t70 + t72), t77 + t78)),
-        t79,
-    ) * t93;
-    let t95 = fma(t1, t77 + t78, t79) * t93;
-    let t96 = fma(
-        p.o6z * p.m6,
-        fma(t1, fma(t3 * t4, t75, t2 * t5 * t75), t0 * fma(t3 * t5, t75, t2 * t4 * t17)),
-        t7
-            * fma(
-                t8 * t9,
-                fma(p.i6xx, fma(t0, t15, t1 * t12), t82),
-                t6
-                    * fma(
-                        t1,
-                        fma(t3 * t5, t48, t2 * t4 * t34),
-                        t0 * fma(t3 * t4, t34, t2 * t5 * t34),
-                    ),
-            ),
-    ) * t93;
-    let t97 = fma(
-        p.i5zz,
+    let t79 = fma(
+        -t43,
+        t73,
+        fma(p.i6zz * t42, t42, fma(p.i6yy * t35, t35, p.i6xx * t41 * t41)) + t74,
+    );
+    let t80 = p.m5 + p.m6;
+    let t81 = t65 + t71;
+    let t82 = t66 + t72;
+    let t83 = t67 + t73;
+    let t84 = fma(-t28, t66, fma(p.i5yy * t32, t35, p.i5xx * t31 * t34)) + t78;
+    let t85 = fma(
+        -t28,
+        t67,
+        fma(p.i5zz * t27, t27, fma(p.i5yy * t35, t35, p.i5xx * t34 * t34)) + t69,
+    ) + t79;
+    let t86 = fma(
+        -t64,
         t81,
         fma(
-            t9,
+            t63,
+            t83,
             fma(
-                p.i6zz,
-                fma(t1, fma(t2, t84, t3 * t20), t0 * fma(t3, t84, t2 * t83)),
-                p.i6xx * fma(t1, fma(t3, t83, t2 * t23), t0 * fma(t3, t23, t2 * t20)),
+                t27,
+                t84,
+                t24 * (fma(-t33, t65, fma(p.i5yy * t30, t32, p.i5xx * t29 * t31)) + t75),
             ),
-            t82,
-        ),
-    ) * t93;
-    let t98 = p.i6yy * t7 * fma(t1, t16, t0 * t12) * t93;
-    let t99 = fma(
-        -t92 * t94,
-        t94,
-        fma(
-            p.o3z,
-            fma(-2.0, t87, fma(2.0 * t2, t86, t73)),
-            p.i2yy + p.i3yy + p.i4yy + p.i5yy + p.i6yy + t24 + t26 + t30 + t35,
-        ) + t88,
-    );
-    let t100 = 1.0 / t99;
-    let t101 = t100
-        * fma(
-            -t92 * t94,
-            t95,
-            fma(
-                p.o3z,
-                fma(p.m3 * p.c3z, t2, p.o6z * p.m6 * t12),
-                fma(
-                    p.o4z,
-                    fma(p.o3z * t2, t62, fma(-2.0, t85, t63)),
-                    p.i3yy + p.i4yy + p.i5yy + p.i6yy + t26 + t30 + t35,
-                ),
-            ),
-        );
-    let t102 = t100
-        * fma(
-            -t92 * t94,
-            t96,
-            fma(
-                p.o6z * p.m6,
-                fma(p.o3z, t12, p.o6z - t27),
-                p.i4yy + p.i5yy + p.i6yy + t35,
-            ),
-        );
-    let t103 = t100 * fma(-t92 * t94, t97, t89);
-    let t104 = t100 * fma(-t92 * t94, t98, t28);
-    let t105 = fma(
-        -t99 * t101,
-        t101,
-        fma(-t92 * t95, t95, p.i3yy + p.i4yy + p.i5yy + p.i6yy + t26 + t30 + t35 + t88),
-    );
-    let t106 = 1.0 / t105;
-    let t107 = t106
-        * fma(
-            -t99 * t101,
-            t102,
-            fma(
-                -t92 * t95,
-                t96,
-                fma(p.o6z * p.m6, p.o6z - t27, p.i4yy + p.i5yy + p.i6yy + t35),
-            ),
-        );
-    let t108 = t106 * fma(-t99 * t101, t103, fma(-t92 * t95, t97, t89));
-    let t109 = t106 * fma(-t99 * t101, t104, fma(-t92 * t95, t98, t28));
-    let t110 = fma(
-        -t105 * t107,
-        t107,
-        fma(
-            -t99 * t102,
-            t102,
-            fma(-t92 * t96, t96, p.i4yy + p.i5yy + p.i6yy + t30 + t35),
         ),
     );
-    let t111 = 1.0 / t110;
-    let t112 = t111
-        * fma(-t105 * t107, t108, fma(-t99 * t102, t103, fma(-t92 * t96, t97, t89)));
-    let t113 = t111
-        * fma(-t105 * t107, t109, fma(-t99 * t102, t104, fma(-t92 * t96, t98, t28)));
+    let t87 = fma(-t27, t82, t63 * t80);
+    let t88 = fma(t24, t82, t64 * t80);
+    let t89 = p.m4 + t80;
+    let t90 = fma(p.m4, t25, t81);
+    let t91 = t58 + t82;
+    let t92 = t59 + t83;
+    let t93 = fma(-t19, t58, p.i4yy + t62)
+        + (fma(-t33, t66, fma(p.i5yy * t32, t32, p.i5xx * t31 * t31) + t69) + t77);
+    let t94 = -t28 * t58 + t84;
+    let t95 = fma(-t25, t90, fma(t57, t92, t93));
+    let t96 = fma(t57, t89, t92);
+    let t97 = fma(t25, t89, -t90);
+    let t98 = p.m3 + t89;
+    let t99 = fma(p.m3, t51, t90);
+    let t100 = t54 + t92;
+    let t101 = fma(-t19, t53, p.i3yy + t56) + t93;
+    let t102 = -t52 * t53 + t94;
+    let t103 = fma(-t18, t99, fma(t50, t100, t101));
+    let t104 = p.i1zz
+        + (fma(-t47, p.m2 * t47, fma(p.i2zz * t11, t11, p.i2xx * t13 * t13) + t49)
+            + (fma(-t52, t54, fma(p.i3zz * t21, t21, p.i3xx * t20 * t20) + t56)
+                + (fma(-t28, t59, fma(p.i4zz * t27, t27, p.i4xx * t26 * t26) + t62)
+                    + t85)));
+    let t105 = p.g * t2 * (fma(p.o4z, -p.m4 - p.m5 - p.m6, -t44) + t45);
+    let t106 = t1
+        * fma(
+            p.g * p.o6z * p.m6 * t2,
+            t4,
+            p.g * t3 * (fma(p.o4z, p.m4 + p.m5 + p.m6, t44) - t45),
+        );
+    let t107 = 1.0 / t104;
+    let t108 = (-t47 * t48 + t102) * t107;
+    let t109 = fma(-t50, t53 + t91, t102) * t107;
+    let t110 = fma(-t57, t91, t94) * t107;
+    let t111 = fma(
+        -t63,
+        t82,
+        fma(
+            fma(-t25, t27, t24 * t28),
+            t81,
+            fma(
+                t27,
+                t85,
+                t24
+                    * (fma(
+                        -t28,
+                        t65,
+                        fma(
+                            p.i5zz * t24,
+                            t27,
+                            fma(p.i5yy * t30, t35, p.i5xx * t29 * t34),
+                        ),
+                    ) + t76),
+            ),
+        ),
+    ) * t107;
+    let t0_f = fma(
+        fma(-t35, t38, t30 * t43),
+        t71,
+        fma(t35, t79, fma(t32, t78, t30 * t76)),
+    );
+    let t112 = fma(-t70, t72, t0_f) * t107;
+    let t113 = fma(-t104 * t108, t108, fma(-p.o2y, t48, p.i2yy + t49) + t101);
+    let t114 = 1.0 / t113;
+    let t115 = t114 * fma(-t104 * t108, t109, t103);
+    let t116 = t114 * fma(-t104 * t108, t110, t95);
+    let t117 = t114 * fma(-t104 * t108, t111, t86);
+    let t1_f = fma(t70, t73, fma(t35, t78, fma(t32, t77, t30 * t75)));
+    let t118 = t114
+        * fma(-t104 * t108, t112, fma(-fma(-t30, t33, t32 * t38), t71, t1_f));
     let t2_f = fma(
-        -t105 * t108,
-        t108,
-        fma(-t99 * t103, t103, fma(-t92 * t97, t97, p.i5zz + t29 + t74)),
-    );
-    let t114 = fma(-t110 * t112, t112, t2_f);
-    let t115 = 1.0 / t114;
-    let t116 = t115
-        * fma(
-            -t110 * t112,
-            t113,
-            fma(-t105 * t108, t109, fma(-t99 * t103, t104, -t92 * t97 * t98)),
-        );
-    let t117 = q1 - x_ref[0];
-    let t118 = q2 - x_ref[1];
-    let t119 = q3 - x_ref[2];
-    let t120 = q4 - x_ref[3];
-    let t121 = q5 - x_ref[4];
-    let t122 = q6 - x_ref[5];
-    let t123 = dq1 - x_ref[6];
-    let t124 = dq2 - x_ref[7];
-    let t125 = dq3 - x_ref[8];
-    let t126 = dq4 - x_ref[9];
-    let t127 = dq5 - x_ref[10];
-    let t128 = dq6 - x_ref[11];
-    let t3_f = fma(s4_7, t120, fma(s3_7, t119, fma(s2_7, t118, s1_7 * t117)));
-    let t4_f = fma(s7_7, t123, fma(s6_7, t122, fma(s5_7, t121, t3_f)));
-    let t5_f = fma(s7_10, t126, fma(s7_9, t125, fma(s7_8, t124, t4_f)));
-    let t129 = fma(s7_12, t128, fma(s7_11, t127, t5_f));
-    let t6_f = fma(s4_8, t120, fma(s3_8, t119, fma(s2_8, t118, s1_8 * t117)));
-    let t7_f = fma(s7_8, t123, fma(s6_8, t122, fma(s5_8, t121, t6_f)));
-    let t8_f = fma(s8_10, t126, fma(s8_9, t125, fma(s8_8, t124, t7_f)));
-    let t130 = fma(-t94, t129, fma(s8_12, t128, fma(s8_11, t127, t8_f)));
-    let t9_f = fma(s4_9, t120, fma(s3_9, t119, fma(s2_9, t118, s1_9 * t117)));
-    let t10_f = fma(s7_9, t123, fma(s6_9, t122, fma(s5_9, t121, t9_f)));
-    let t11_f = fma(s9_10, t126, fma(s9_9, t125, fma(s8_9, t124, t10_f)));
-    let t12_f = fma(-t95, t129, fma(s9_12, t128, fma(s9_11, t127, t11_f)));
-    let t131 = fma(-t101, t130, t12_f);
-    let t13_f = fma(s4_10, t120, fma(s3_10, t119, fma(s2_10, t118, s1_10 * t117)));
-    let t14_f = fma(s7_10, t123, fma(s6_10, t122, fma(s5_10, t121, t13_f)));
-    let t15_f = fma(s10_10, t126, fma(s9_10, t125, fma(s8_10, t124, t14_f)));
-    let t16_f = fma(-t96, t129, fma(s10_12, t128, fma(s10_11, t127, t15_f)));
-    let t132 = fma(-t107, t131, fma(-t102, t130, t16_f));
-    let t17_f = fma(s4_11, t120, fma(s3_11, t119, fma(s2_11, t118, s1_11 * t117)));
-    let t18_f = fma(s7_11, t123, fma(s6_11, t122, fma(s5_11, t121, t17_f)));
-    let t19_f = fma(s10_11, t126, fma(s9_11, t125, fma(s8_11, t124, t18_f)));
-    let t20_f = fma(-t97, t129, fma(s11_12, t128, fma(s11_11, t127, t19_f)));
-    let t133 = fma(-t112, t132, fma(-t108, t131, fma(-t103, t130, t20_f)));
-    let t21_f = fma(
-        -t105 * t109,
+        -t104 * t109,
         t109,
-        fma(-t99 * t104, t104, fma(-t92 * t98, t98, p.i6yy)),
+        fma(t18, fma(t18, t98, -t99), fma(t50, fma(t50, t98, t100), t103)),
     );
-    let t22_f = fma(s4_12, t120, fma(s3_12, t119, fma(s2_12, t118, s1_12 * t117)));
-    let t23_f = fma(s7_12, t123, fma(s6_12, t122, fma(s5_12, t121, t22_f)));
-    let t24_f = fma(s10_12, t126, fma(s9_12, t125, fma(s8_12, t124, t23_f)));
-    let t25_f = fma(-t98, t129, fma(s12_12, t128, fma(s11_12, t127, t24_f)));
-    let t26_f = fma(-t113, t132, fma(-t109, t131, fma(-t104, t130, t25_f)));
-    let t134 = (1.0 / fma(-t114 * t116, t116, fma(-t110 * t113, t113, t21_f)))
-        * fma(-t116, t133, t26_f);
-    let t135 = fma(-t116, t134, t115 * t133);
-    let t136 = fma(-t113, t134, fma(-t112, t135, t111 * t132));
-    let t137 = fma(-t109, t134, fma(-t108, t135, fma(-t107, t136, t106 * t131)));
-    let t27_f = fma(-t103, t135, fma(-t102, t136, fma(-t101, t137, t100 * t130)));
-    let t138 = fma(-t104, t134, t27_f);
-    let t28_f = fma(-t96, t136, fma(-t95, t137, fma(-t94, t138, t93 * t129)));
+    let t119 = fma(-t113 * t115, t115, t2_f);
+    let t120 = 1.0 / t119;
+    let t3_f = fma(-t104 * t109, t110, fma(t18, t97, fma(t50, t96, t95)));
+    let t121 = t120 * fma(-t113 * t115, t116, t3_f);
+    let t4_f = fma(-t104 * t109, t111, fma(t18, t88, fma(t50, t87, t86)));
+    let t122 = t120 * fma(-t113 * t115, t117, t4_f);
+    let t123 = t120 * fma(-t113 * t115, t118, fma(-t104 * t109, t112, t10));
+    let t5_f = fma(-t104 * t110, t110, fma(t25, t97, fma(t57, t96, t95)));
+    let t124 = fma(-t119 * t121, t121, fma(-t113 * t116, t116, t5_f));
+    let t125 = 1.0 / t124;
+    let t6_f = fma(-t104 * t110, t111, fma(t25, t88, fma(t57, t87, t86)));
+    let t126 = t125 * fma(-t119 * t121, t122, fma(-t113 * t116, t117, t6_f));
+    let t127 = t125
+        * fma(-t119 * t121, t123, fma(-t113 * t116, t118, fma(-t104 * t110, t112, t10)));
+    let t7_f = fma(
+        -t104 * t111,
+        t111,
+        fma(p.i6zz, fma(-t9, t9, 1.0), fma(p.i6xx * t9, t9, p.i5zz)),
+    );
+    let t128 = fma(
+        -t124 * t126,
+        t126,
+        fma(-t119 * t122, t122, fma(-t113 * t117, t117, t7_f)),
+    );
+    let t129 = 1.0 / t128;
+    let t130 = t129
+        * fma(
+            -t124 * t126,
+            t127,
+            fma(-t119 * t122, t123, fma(-t113 * t117, t118, -t104 * t111 * t112)),
+        );
+    let t131 = q1 - x_ref[0];
+    let t132 = q2 - x_ref[1];
+    let t133 = q3 - x_ref[2];
+    let t134 = q4 - x_ref[3];
+    let t135 = q5 - x_ref[4];
+    let t136 = q6 - x_ref[5];
+    let t137 = dq1 - x_ref[6];
+    let t138 = dq2 - x_ref[7];
+    let t139 = dq3 - x_ref[8];
+    let t140 = dq4 - x_ref[9];
+    let t141 = dq5 - x_ref[10];
+    let t142 = dq6 - x_ref[11];
+    let t8_f = fma(s4_7, t134, fma(s3_7, t133, fma(s2_7, t132, s1_7 * t131)));
+    let t9_f = fma(s7_7, t137, fma(s6_7, t136, fma(s5_7, t135, t8_f)));
+    let t10_f = fma(s7_10, t140, fma(s7_9, t139, fma(s7_8, t138, t9_f)));
+    let t143 = fma(s7_12, t142, fma(s7_11, t141, t10_f));
+    let t11_f = fma(s4_8, t134, fma(s3_8, t133, fma(s2_8, t132, s1_8 * t131)));
+    let t12_f = fma(s7_8, t137, fma(s6_8, t136, fma(s5_8, t135, t11_f)));
+    let t13_f = fma(s8_10, t140, fma(s8_9, t139, fma(s8_8, t138, t12_f)));
+    let t144 = fma(-t108, t143, fma(s8_12, t142, fma(s8_11, t141, t13_f)));
+    let t14_f = fma(s4_9, t134, fma(s3_9, t133, fma(s2_9, t132, s1_9 * t131)));
+    let t15_f = fma(s7_9, t137, fma(s6_9, t136, fma(s5_9, t135, t14_f)));
+    let t16_f = fma(s9_10, t140, fma(s9_9, t139, fma(s8_9, t138, t15_f)));
+    let t17_f = fma(-t109, t143, fma(s9_12, t142, fma(s9_11, t141, t16_f)));
+    let t145 = fma(-t115, t144, t17_f);
+    let t18_f = fma(s4_10, t134, fma(s3_10, t133, fma(s2_10, t132, s1_10 * t131)));
+    let t19_f = fma(s7_10, t137, fma(s6_10, t136, fma(s5_10, t135, t18_f)));
+    let t20_f = fma(s10_10, t140, fma(s9_10, t139, fma(s8_10, t138, t19_f)));
+    let t21_f = fma(-t110, t143, fma(s10_12, t142, fma(s10_11, t141, t20_f)));
+    let t146 = fma(-t121, t145, fma(-t116, t144, t21_f));
+    let t22_f = fma(s4_11, t134, fma(s3_11, t133, fma(s2_11, t132, s1_11 * t131)));
+    let t23_f = fma(s7_11, t137, fma(s6_11, t136, fma(s5_11, t135, t22_f)));
+    let t24_f = fma(s10_11, t140, fma(s9_11, t139, fma(s8_11, t138, t23_f)));
+    let t25_f = fma(-t111, t143, fma(s11_12, t142, fma(s11_11, t141, t24_f)));
+    let t147 = fma(-t126, t146, fma(-t122, t145, fma(-t117, t144, t25_f)));
+    let t26_f = fma(
+        -t119 * t123,
+        t123,
+        fma(-t113 * t118, t118, fma(-t104 * t112, t112, p.i6yy)),
+    );
+    let t27_f = fma(s4_12, t134, fma(s3_12, t133, fma(s2_12, t132, s1_12 * t131)));
+    let t28_f = fma(s7_12, t137, fma(s6_12, t136, fma(s5_12, t135, t27_f)));
+    let t29_f = fma(s10_12, t140, fma(s9_12, t139, fma(s8_12, t138, t28_f)));
+    let t30_f = fma(-t112, t143, fma(s12_12, t142, fma(s11_12, t141, t29_f)));
+    let t31_f = fma(-t127, t146, fma(-t123, t145, fma(-t118, t144, t30_f)));
+    let t148 = (1.0 / fma(-t128 * t130, t130, fma(-t124 * t127, t127, t26_f)))
+        * fma(-t130, t147, t31_f);
+    let t149 = fma(-t130, t148, t129 * t147);
+    let t150 = fma(-t127, t148, fma(-t126, t149, t125 * t146));
+    let t151 = fma(-t123, t148, fma(-t122, t149, fma(-t121, t150, t120 * t145)));
+    let t32_f = fma(-t117, t149, fma(-t116, t150, fma(-t115, t151, t114 * t144)));
+    let t152 = fma(-t118, t148, t32_f);
+    let t33_f = fma(-t110, t150, fma(-t109, t151, fma(-t108, t152, t107 * t143)));
     [
-        -(1.0 / p.r_weight[0]) * fma(-t98, t134, fma(-t97, t135, t28_f)),
+        -(1.0 / p.r_weight[0]) * fma(-t112, t148, fma(-t111, t149, t33_f)),
         fma(
             -1.0 / p.r_weight[1],
-            t138,
-            fma(t0, fma(p.g, fma(-p.m2, p.c2z, t66 + t87), t90), t91),
+            t152,
+            fma(
+                t0,
+                fma(
+                    p.g,
+                    fma(
+                        -p.m2,
+                        p.c2z,
+                        fma(p.o6z * p.m6 * t3, t4, p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6)),
+                    ),
+                    t105,
+                ),
+                t106,
+            ),
         ),
         fma(
             -1.0 / p.r_weight[2],
-            t137,
-            fma(t0, fma(p.g * p.o6z * p.m6 * t3, t4, t90), t91),
+            t151,
+            fma(t0, fma(p.g * p.o6z * p.m6 * t3, t4, t105), t106),
         ),
-        fma(-1.0 / p.r_weight[3], t136, p.g * p.o6z * p.m6 * fma(t0, t80, t1 * t15)),
-        -(1.0 / p.r_weight[4]) * t135,
-        -(1.0 / p.r_weight[5]) * t134,
+        fma(
+            -1.0 / p.r_weight[3],
+            t150,
+            p.g * p.o6z * p.m6
+                * fma(t0, fma(t3, t4, t2 * t5), t1 * fma(-t3, t5, t2 * t4)),
+        ),
+        -(1.0 / p.r_weight[4]) * t149,
+        -(1.0 / p.r_weight[5]) * t148,
     ]
 }
 /// Q and R of the parameters as full symmetric matrices (a full weight's upper triangle mirrored).

@@ -259,403 +259,287 @@ impl Default for Params {
 }
 /// M(q) of eq. 1 (symmetric positive definite, Property 1), derived from the kinematics: Σₖ mₖ Jvₖᵀ Jvₖ + Jωₖᵀ Iₖ Jωₖ with the Jacobians of link k in its own frame.
 pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
-    let q1 = q[0];
     let q2 = q[1];
     let q3 = q[2];
     let q4 = q[3];
     let q5 = q[4];
     let q6 = q[5];
-    let t0 = q1.sin();
-    let t1 = q2.cos();
-    let t2 = q2.sin();
-    let t3 = q3.cos();
-    let t4 = q3.sin();
-    let t5 = q4.cos();
-    let t6 = q4.sin();
-    let t7 = q5.cos();
-    let t8 = q5.sin();
-    let t9 = q6.cos();
-    let t10 = q6.sin();
-    let t11 = q1.cos();
-    let t12 = -t0;
-    let t13 = t0;
-    let t14 = t1 * t11;
-    let t15 = t2 * t11;
-    let t16 = t1 * t13;
-    let t17 = t2 * t13;
-    let t18 = -t2;
-    let t19 = t1;
-    let t20 = p.o1z + p.o2z;
-    let t21 = fma(-t4, t15, t3 * t14);
-    let t22 = fma(t3, t15, t4 * t14);
-    let t23 = p.o3x * t14;
-    let t24 = fma(-t4, t17, t3 * t16);
-    let t25 = fma(t3, t17, t4 * t16);
-    let t26 = p.o3x * t16;
-    let t27 = fma(-t4, t19, t3 * t18);
-    let t28 = fma(t3, t19, t4 * t18);
-    let t29 = fma(p.o3x, t18, t20);
-    let t30 = fma(-t6, t22, t5 * t21);
-    let t31 = fma(t5, t22, t6 * t21);
-    let t32 = fma(p.o4z, t22, fma(p.o4x, t21, t23));
-    let t33 = fma(-t6, t25, t5 * t24);
-    let t34 = fma(t5, t25, t6 * t24);
-    let t35 = fma(p.o4z, t25, fma(p.o4x, t24, t26));
-    let t36 = fma(-t6, t28, t5 * t27);
-    let t37 = fma(t5, t28, t6 * t27);
-    let t38 = fma(p.o4z, t28, fma(p.o4x, t27, t29));
-    let t39 = fma(t8, t12, t7 * t30);
-    let t40 = fma(-t8, t30, t7 * t12);
-    let t41 = fma(p.o5x, t30, t32);
-    let t42 = fma(t8, t11, t7 * t33);
-    let t43 = fma(-t8, t33, t7 * t11);
-    let t44 = fma(p.o5x, t33, t35);
-    let t45 = t7 * t36;
-    let t46 = -t8 * t36;
-    let t47 = fma(p.o5x, t36, t38);
-    let t48 = fma(t10, t31, t9 * t40);
-    let t49 = fma(-t10, t40, t9 * t31);
-    let t50 = fma(p.o6x, t39, t41);
-    let t51 = fma(t10, t34, t9 * t43);
-    let t52 = fma(-t10, t43, t9 * t34);
-    let t53 = fma(p.o6x, t42, t44);
-    let t54 = fma(t10, t37, t9 * t46);
-    let t55 = fma(-t10, t46, t9 * t37);
-    let t56 = fma(p.o6x, t45, t47);
-    let t57 = fma(p.c1y, t12, p.c1x * t11);
-    let t58 = fma(p.c1y, t11, p.c1x * t13);
-    let t59 = p.o1z + p.c1z;
-    let t60 = -t11 * t20;
-    let t61 = t12 * t20;
-    let t62 = fma(p.c2z, t15, fma(p.c2y, t12, p.c2x * t14));
-    let t63 = fma(p.c2z, t17, fma(p.c2y, t11, p.c2x * t16));
-    let t64 = fma(p.c2z, t19, fma(p.c2x, t18, t20));
-    let t65 = fma(p.i2xz, t15, fma(p.i2xy, t12, p.i2xx * t14));
-    let t66 = fma(p.i2yz, t15, fma(p.i2yy, t12, p.i2xy * t14));
-    let t67 = fma(p.i2zz, t15, fma(p.i2yz, t12, p.i2xz * t14));
-    let t68 = fma(p.i2xz, t17, fma(p.i2xy, t11, p.i2xx * t16));
-    let t69 = fma(p.i2zz, t17, fma(p.i2yz, t11, p.i2xz * t16));
-    let t70 = p.m2 * t62;
-    let t71 = p.m2 * t63;
-    let t72 = p.m2 * t64;
-    let t73 = p.m2 * fma(t64, t64, fma(t63, t63, t62 * t62));
-    let t74 = -t11 * t29;
-    let t75 = t12 * t29;
-    let t76 = fma(-t12, t26, t11 * t23);
-    let t77 = fma(p.c3z, t22, fma(p.c3y, t12, fma(p.c3x, t21, t23)));
-    let t78 = fma(p.c3z, t25, fma(p.c3y, t11, fma(p.c3x, t24, t26)));
-    let t79 = fma(p.c3z, t28, fma(p.c3x, t27, t29));
-    let t80 = fma(p.i3xz, t22, fma(p.i3xy, t12, p.i3xx * t21));
-    let t81 = fma(p.i3yz, t22, fma(p.i3yy, t12, p.i3xy * t21));
-    let t82 = fma(p.i3zz, t22, fma(p.i3yz, t12, p.i3xz * t21));
-    let t83 = fma(p.i3xz, t25, fma(p.i3xy, t11, p.i3xx * t24));
-    let t84 = fma(p.i3zz, t25, fma(p.i3yz, t11, p.i3xz * t24));
-    let t85 = p.m3 * t77;
-    let t86 = p.m3 * t78;
-    let t87 = p.m3 * t79;
-    let t88 = p.m3 * fma(t79, t79, fma(t78, t78, t77 * t77));
-    let t89 = -t11 * t38;
-    let t90 = t12 * t38;
-    let t91 = fma(-t12, t35, t11 * t32);
-    let t92 = fma(p.c4z, t31, fma(p.c4y, t12, fma(p.c4x, t30, t32)));
-    let t93 = fma(p.c4z, t34, fma(p.c4y, t11, fma(p.c4x, t33, t35)));
-    let t94 = fma(p.c4z, t37, fma(p.c4x, t36, t38));
-    let t95 = fma(p.i4xz, t31, fma(p.i4xy, t12, p.i4xx * t30));
-    let t96 = fma(p.i4yz, t31, fma(p.i4yy, t12, p.i4xy * t30));
-    let t97 = fma(p.i4zz, t31, fma(p.i4yz, t12, p.i4xz * t30));
-    let t98 = fma(p.i4xz, t34, fma(p.i4xy, t11, p.i4xx * t33));
-    let t99 = fma(p.i4zz, t34, fma(p.i4yz, t11, p.i4xz * t33));
-    let t100 = p.m4 * t92;
-    let t101 = p.m4 * t93;
-    let t102 = p.m4 * t94;
-    let t103 = p.m4 * fma(t94, t94, fma(t93, t93, t92 * t92));
-    let t104 = fma(-t34, t47, t37 * t44);
-    let t105 = fma(-t37, t41, t31 * t47);
-    let t106 = fma(-t31, t44, t34 * t41);
-    let t107 = fma(p.c5z, t31, fma(p.c5x, t39, t41));
-    let t108 = fma(p.c5z, t34, fma(p.c5x, t42, t44));
-    let t109 = fma(p.c5z, t37, fma(p.c5x, t45, t47));
-    let t110 = fma(p.i5xz, t31, fma(p.i5xy, t40, p.i5xx * t39));
-    let t111 = fma(p.i5yz, t31, fma(p.i5yy, t40, p.i5xy * t39));
-    let t112 = fma(p.i5zz, t31, fma(p.i5yz, t40, p.i5xz * t39));
-    let t113 = fma(p.i5xz, t34, fma(p.i5xy, t43, p.i5xx * t42));
-    let t114 = fma(p.i5yz, t34, fma(p.i5yy, t43, p.i5xy * t42));
-    let t115 = fma(p.i5zz, t34, fma(p.i5yz, t43, p.i5xz * t42));
-    let t116 = p.m5 * t107;
-    let t117 = p.m5 * t108;
-    let t118 = p.m5 * t109;
-    let t119 = p.m5 * fma(t109, t109, fma(t108, t108, t107 * t107));
-    let t120 = fma(-t42, t56, t45 * t53);
-    let t121 = fma(-t45, t50, t39 * t56);
-    let t122 = fma(-t39, t53, t42 * t50);
-    let t123 = fma(p.c6z, t49, fma(p.c6y, t48, fma(p.c6x, t39, t50)));
-    let t124 = fma(p.c6z, t52, fma(p.c6y, t51, fma(p.c6x, t42, t53)));
-    let t125 = fma(p.c6z, t55, fma(p.c6y, t54, fma(p.c6x, t45, t56)));
-    let t126 = fma(p.i6xz, t49, fma(p.i6xy, t48, p.i6xx * t39));
-    let t127 = fma(p.i6yz, t49, fma(p.i6yy, t48, p.i6xy * t39));
-    let t128 = fma(p.i6zz, t49, fma(p.i6yz, t48, p.i6xz * t39));
-    let t129 = fma(p.i6xz, t52, fma(p.i6xy, t51, p.i6xx * t42));
-    let t130 = fma(p.i6yz, t52, fma(p.i6yy, t51, p.i6xy * t42));
-    let t131 = fma(p.i6zz, t52, fma(p.i6yz, t51, p.i6xz * t42));
-    let t132 = p.m6 * t123;
-    let t133 = p.m6 * t124;
-    let t134 = p.m6 * t125;
-    let t135 = p.m6 * fma(t125, t125, fma(t124, t124, t123 * t123));
-    let t136 = fma(-t123, t132, fma(t49, t128, fma(t48, t127, t39 * t126))) + t135;
-    let t137 = fma(-t124, t132, fma(t52, t128, fma(t51, t127, t42 * t126)));
-    let t138 = fma(-t125, t132, fma(t55, t128, fma(t54, t127, t45 * t126)));
-    let t139 = fma(-t124, t133, fma(t52, t131, fma(t51, t130, t42 * t129)) + t135);
-    let t140 = fma(-t125, t133, fma(t55, t131, fma(t54, t130, t45 * t129)));
+    let t0 = q2.sin();
+    let t1 = q3.cos();
+    let t2 = q3.sin();
+    let t3 = q4.cos();
+    let t4 = q4.sin();
+    let t5 = q5.cos();
+    let t6 = q5.sin();
+    let t7 = q6.cos();
+    let t8 = q6.sin();
+    let t9 = q2.cos();
+    let t10 = t0;
+    let t11 = -t0;
+    let t12 = t1 * t9;
+    let t13 = t2 * t9;
+    let t14 = fma(-t2, t10, t12);
+    let t15 = fma(t1, t10, t13);
+    let t16 = p.o3x * t9;
+    let t17 = fma(t1, t11, -t13);
+    let t18 = fma(t2, t11, t12);
+    let t19 = fma(p.o3x, t11, p.o2z);
+    let t20 = fma(-t4, t15, t3 * t14);
+    let t21 = fma(t3, t15, t4 * t14);
+    let t22 = fma(p.o4z, t15, fma(p.o4x, t14, t16));
+    let t23 = fma(-t4, t18, t3 * t17);
+    let t24 = fma(t3, t18, t4 * t17);
+    let t25 = fma(p.o4z, t18, fma(p.o4x, t17, t19));
+    let t26 = t5 * t20;
+    let t27 = -t6 * t20;
+    let t28 = fma(p.o5x, t20, t22);
+    let t29 = t6;
+    let t30 = t5;
+    let t31 = t5 * t23;
+    let t32 = -t6 * t23;
+    let t33 = fma(p.o5x, t23, t25);
+    let t34 = fma(t8, t21, t7 * t27);
+    let t35 = fma(-t8, t27, t7 * t21);
+    let t36 = fma(p.o6x, t26, t28);
+    let t37 = t7 * t30;
+    let t38 = -t8 * t30;
+    let t39 = p.o6x * t29;
+    let t40 = fma(t8, t24, t7 * t32);
+    let t41 = fma(-t8, t32, t7 * t24);
+    let t42 = fma(p.o6x, t31, t33);
+    let t43 = -p.o2z;
+    let t44 = fma(p.c2z, t10, p.c2x * t9);
+    let t45 = fma(p.c2z, t9, fma(p.c2x, t11, p.o2z));
+    let t46 = p.m2 * p.c2y;
+    let t47 = p.m2 * t45;
+    let t48 = p.m2 * fma(t45, t45, fma(t44, t44, p.c2y * p.c2y));
+    let t49 = -t19;
+    let t50 = fma(p.c3z, t15, fma(p.c3x, t14, t16));
+    let t51 = fma(p.c3z, t18, fma(p.c3x, t17, t19));
+    let t52 = p.m3 * p.c3y;
+    let t53 = p.m3 * t51;
+    let t54 = p.m3 * fma(t51, t51, fma(t50, t50, p.c3y * p.c3y));
+    let t55 = -t25;
+    let t56 = fma(p.c4z, t21, fma(p.c4x, t20, t22));
+    let t57 = fma(p.c4z, t24, fma(p.c4x, t23, t25));
+    let t58 = p.m4 * p.c4y;
+    let t59 = p.m4 * t57;
+    let t60 = p.m4 * fma(t57, t57, fma(t56, t56, p.c4y * p.c4y));
+    let t61 = fma(-t24, t28, t21 * t33);
+    let t62 = fma(p.c5z, t21, fma(p.c5x, t26, t28));
+    let t63 = p.c5x * t29;
+    let t64 = fma(p.c5z, t24, fma(p.c5x, t31, t33));
+    let t65 = fma(p.i5xz, t21, fma(p.i5xy, t27, p.i5xx * t26));
+    let t66 = fma(p.i5yz, t21, fma(p.i5yy, t27, p.i5xy * t26));
+    let t67 = fma(p.i5zz, t21, fma(p.i5yz, t27, p.i5xz * t26));
+    let t68 = fma(p.i5xy, t30, p.i5xx * t29);
+    let t69 = fma(p.i5yy, t30, p.i5xy * t29);
+    let t70 = p.m5 * t62;
+    let t71 = p.m5 * t63;
+    let t72 = p.m5 * t64;
+    let t73 = p.m5 * fma(t64, t64, fma(t63, t63, t62 * t62));
+    let t74 = fma(-t29, t42, t31 * t39);
+    let t75 = fma(-t31, t36, t26 * t42);
+    let t76 = fma(-t26, t39, t29 * t36);
+    let t77 = fma(p.c6z, t35, fma(p.c6y, t34, fma(p.c6x, t26, t36)));
+    let t78 = fma(p.c6z, t38, fma(p.c6y, t37, fma(p.c6x, t29, t39)));
+    let t79 = fma(p.c6z, t41, fma(p.c6y, t40, fma(p.c6x, t31, t42)));
+    let t80 = fma(p.i6xz, t35, fma(p.i6xy, t34, p.i6xx * t26));
+    let t81 = fma(p.i6yz, t35, fma(p.i6yy, t34, p.i6xy * t26));
+    let t82 = fma(p.i6zz, t35, fma(p.i6yz, t34, p.i6xz * t26));
+    let t83 = fma(p.i6xz, t38, fma(p.i6xy, t37, p.i6xx * t29));
+    let t84 = fma(p.i6yz, t38, fma(p.i6yy, t37, p.i6xy * t29));
+    let t85 = fma(p.i6zz, t38, fma(p.i6yz, t37, p.i6xz * t29));
+    let t86 = p.m6 * t77;
+    let t87 = p.m6 * t78;
+    let t88 = p.m6 * t79;
+    let t89 = p.m6 * fma(t79, t79, fma(t78, t78, t77 * t77));
+    let t90 = fma(-t77, t86, fma(t35, t82, fma(t34, t81, t26 * t80))) + t89;
+    let t91 = fma(-t78, t86, fma(t38, t82, fma(t37, t81, t29 * t80)));
+    let t92 = fma(-t79, t86, fma(t41, t82, fma(t40, t81, t31 * t80)));
+    let t93 = fma(-t78, t87, fma(t38, t85, fma(t37, t84, t29 * t83)) + t89);
+    let t94 = fma(-t79, t87, fma(t41, t85, fma(t40, t84, t31 * t83)));
+    let t95 = fma(
+        -t79,
+        t88,
+        fma(
+            t41,
+            fma(p.i6zz, t41, fma(p.i6yz, t40, p.i6xz * t31)),
+            fma(
+                t40,
+                fma(p.i6yz, t41, fma(p.i6yy, t40, p.i6xy * t31)),
+                t31 * fma(p.i6xz, t41, fma(p.i6xy, t40, p.i6xx * t31)),
+            ),
+        ) + t89,
+    );
+    let t0_f = fma(t74, t88, fma(t31, t94, fma(t29, t93, t26 * t91)));
+    let t96 = fma(-t76, t86, t0_f);
+    let t1_f = fma(t75, t86, fma(t31, t95, fma(t29, t94, t26 * t92)));
+    let t97 = fma(-t74, t87, t1_f);
+    let t98 = fma(t29, t88, fma(-t31, t87, p.m6 * t74));
+    let t99 = fma(t26, t87, fma(-t29, t86, p.m6 * t76));
+    let t100 = p.m5 + p.m6;
+    let t101 = t70 + t86;
+    let t102 = t71 + t87;
+    let t103 = t72 + t88;
+    let t104 = fma(-t64, t70, fma(t24, t67, fma(t32, t66, t31 * t65))) + t92;
+    let t105 = fma(
+        -t64,
+        t71,
+        fma(t24, fma(p.i5yz, t30, p.i5xz * t29), fma(t32, t69, t31 * t68)),
+    ) + t94;
+    let t106 = fma(
+        -t64,
+        t72,
+        fma(
+            t24,
+            fma(p.i5zz, t24, fma(p.i5yz, t32, p.i5xz * t31)),
+            fma(
+                t32,
+                fma(p.i5yz, t24, fma(p.i5yy, t32, p.i5xy * t31)),
+                t31 * fma(p.i5xz, t24, fma(p.i5xy, t32, p.i5xx * t31)),
+            ),
+        ) + t73,
+    ) + t95;
+    let t107 = fma(t24, t105, t21 * (fma(-t63, t70, fma(t30, t66, t29 * t65)) + t91));
+    let t108 = fma(t61, t101, fma(t24, t106, t21 * t104));
+    let t109 = -t24 * t102;
+    let t110 = t21 * t102;
+    let t111 = p.m4 + t100;
+    let t112 = fma(p.m4, t56, t101);
+    let t113 = t58 + t102;
+    let t114 = t59 + t103;
+    let t115 = fma(-p.c4y, t58, p.i4yy + t60)
+        + (fma(-t63, t71, fma(t30, t69, t29 * t68) + t73) + t93);
+    let t116 = fma(-t57, t58, fma(p.i4yz, t24, p.i4xy * t23)) + t105;
+    let t117 = fma(-t22, t112, fma(t55, t114, t115));
+    let t118 = fma(-t55, t113, t116);
+    let t119 = fma(t55, t111, t114);
+    let t120 = fma(t22, t111, -t112);
+    let t121 = p.m3 + t111;
+    let t122 = fma(p.m3, t50, t112);
+    let t123 = t52 + t113;
+    let t124 = t53 + t114;
+    let t125 = fma(-p.c3y, t52, p.i3yy + t54) + t115;
+    let t126 = fma(-t51, t52, fma(p.i3yz, t18, p.i3xy * t17)) + t116;
+    let t127 = fma(-t16, t122, fma(t49, t124, t125));
+    let t128 = fma(-t49, t123, t126);
+    let t129 = fma(t49, t121, t124);
+    let t130 = t47 + t124;
+    let t131 = fma(
+        -t43,
+        t46 + t123,
+        fma(-t45, t46, fma(p.i2yz, t9, p.i2xy * t11)) + t126,
+    );
+    let t132 = fma(t43, t129, t127);
+    let t133 = fma(t43, t119, t117);
+    let t134 = fma(t43, t109, t107);
+    let t135 = fma(t43, t98, t96);
+    let t136 = fma(t16, t120, fma(t49, t119, t117));
+    let t137 = fma(t16, t110, fma(t49, t109, t107));
+    let t138 = fma(t16, t99, fma(t49, t98, t96));
+    let t139 = fma(t22, t110, fma(t55, t109, t107));
+    let t140 = fma(t22, t99, fma(t55, t98, t96));
+    let t2_f = fma(t76, t87, fma(t31, t92, fma(t29, t91, t26 * t90)));
     let t141 = fma(
-        -t125,
-        t134,
-        fma(
-            t55,
-            fma(p.i6zz, t55, fma(p.i6yz, t54, p.i6xz * t45)),
-            fma(
-                t54,
-                fma(p.i6yz, t55, fma(p.i6yy, t54, p.i6xy * t45)),
-                t45 * fma(p.i6xz, t55, fma(p.i6xy, t54, p.i6xx * t45)),
-            ),
-        ) + t135,
+        t61,
+        fma(t31, t86, fma(-t26, t88, p.m6 * t75)),
+        fma(t24, t97, t21 * fma(-t75, t88, t2_f)),
     );
-    let t0_f = fma(t122, t133, fma(t45, t138, fma(t42, t137, t39 * t136)));
-    let t142 = fma(-t121, t134, t0_f);
-    let t1_f = fma(t120, t134, fma(t45, t140, fma(t42, t139, t39 * t137)));
-    let t143 = fma(-t122, t132, t1_f);
-    let t2_f = fma(t121, t132, fma(t45, t141, fma(t42, t140, t39 * t138)));
-    let t144 = fma(-t120, t133, t2_f);
-    let t145 = fma(t42, t134, fma(-t45, t133, p.m6 * t120));
-    let t146 = fma(t45, t132, fma(-t39, t134, p.m6 * t121));
-    let t147 = fma(t39, t133, fma(-t42, t132, p.m6 * t122));
-    let t148 = p.m5 + p.m6;
-    let t149 = t116 + t132;
-    let t150 = t117 + t133;
-    let t151 = t118 + t134;
-    let t152 = fma(-t107, t116, fma(t31, t112, fma(t40, t111, t39 * t110))) + t119
-        + t136;
-    let t153 = fma(-t108, t116, fma(t34, t112, fma(t43, t111, t42 * t110))) + t137;
-    let t154 = fma(-t109, t116, fma(t37, t112, fma(t46, t111, t45 * t110))) + t138;
-    let t155 = fma(-t108, t117, fma(t34, t115, fma(t43, t114, t42 * t113)) + t119)
-        + t139;
-    let t156 = fma(-t109, t117, fma(t37, t115, fma(t46, t114, t45 * t113))) + t140;
-    let t157 = fma(
-        -t109,
-        t118,
-        fma(
-            t37,
-            fma(p.i5zz, t37, fma(p.i5yz, t46, p.i5xz * t45)),
-            fma(
-                t46,
-                fma(p.i5yz, t37, fma(p.i5yy, t46, p.i5xy * t45)),
-                t45 * fma(p.i5xz, t37, fma(p.i5xy, t46, p.i5xx * t45)),
-            ),
-        ) + t119,
-    ) + t141;
-    let t3_f = fma(t106, t150, fma(t37, t154, fma(t34, t153, t31 * t152)));
-    let t158 = fma(-t105, t151, t3_f);
-    let t4_f = fma(t104, t151, fma(t37, t156, fma(t34, t155, t31 * t153)));
-    let t159 = fma(-t106, t149, t4_f);
-    let t5_f = fma(t105, t149, fma(t37, t157, fma(t34, t156, t31 * t154)));
-    let t160 = fma(-t104, t150, t5_f);
-    let t161 = fma(t34, t151, fma(-t37, t150, t104 * t148));
-    let t162 = fma(t37, t149, fma(-t31, t151, t105 * t148));
-    let t163 = fma(t31, t150, fma(-t34, t149, t106 * t148));
-    let t164 = p.m4 + t148;
-    let t165 = t100 + t149;
-    let t166 = t101 + t150;
-    let t167 = t102 + t151;
-    let t168 = fma(-t92, t100, fma(t31, t97, fma(t12, t96, t30 * t95))) + t103 + t152;
-    let t169 = fma(-t93, t100, fma(t34, t97, fma(t11, t96, t33 * t95))) + t153;
-    let t170 = fma(-t94, t100, fma(t37, t97, t36 * t95)) + t154;
-    let t171 = fma(
-        -t93,
-        t101,
-        fma(
-            t34,
-            t99,
-            fma(t11, fma(p.i4yz, t34, fma(p.i4yy, t11, p.i4xy * t33)), t33 * t98),
-        ) + t103,
-    ) + t155;
-    let t172 = fma(-t94, t101, fma(t37, t99, t36 * t98)) + t156;
-    let t173 = fma(-t89, t166, fma(t90, t165, fma(t11, t172, t12 * t170)));
-    let t174 = fma(t11, t167, t89 * t164);
-    let t175 = fma(-t12, t167, t90 * t164);
-    let t176 = fma(t12, t166, fma(-t11, t165, t91 * t164));
-    let t177 = p.m3 + t164;
-    let t178 = t85 + t165;
-    let t179 = t86 + t166;
-    let t180 = t87 + t167;
-    let t181 = fma(-t77, t85, fma(t22, t82, fma(t12, t81, t21 * t80))) + t88 + t168;
-    let t182 = fma(-t78, t85, fma(t25, t82, fma(t11, t81, t24 * t80))) + t169;
-    let t183 = fma(-t79, t85, fma(t28, t82, t27 * t80)) + t170;
-    let t184 = fma(
-        -t78,
-        t86,
-        fma(
-            t25,
-            t84,
-            fma(t11, fma(p.i3yz, t25, fma(p.i3yy, t11, p.i3xy * t24)), t24 * t83),
-        ) + t88,
-    ) + t171;
-    let t185 = fma(-t79, t86, fma(t28, t84, t27 * t83)) + t172;
-    let t186 = fma(-t74, t179, fma(t75, t178, fma(t11, t185, t12 * t183)));
-    let t187 = fma(t11, t180, t74 * t177);
-    let t188 = fma(-t12, t180, t75 * t177);
-    let t189 = p.m2 + t177;
-    let t190 = t72 + t180;
-    let t191 = fma(-t63, t70, fma(t17, t67, fma(t11, t66, t16 * t65))) + t182;
-    let t192 = fma(
-        -t60,
-        t71 + t179,
-        fma(
-            t61,
-            t70 + t178,
-            fma(
-                t11,
-                fma(-t64, t71, fma(t19, t69, t18 * t68)) + t185,
-                t12 * (fma(-t64, t70, fma(t19, t67, t18 * t65)) + t183),
-            ),
-        ),
-    );
-    let t193 = t12 * fma(-t75, t180, fma(t76, t179, fma(t11, t182, t12 * t181)));
-    let t194 = t11 * fma(-t76, t178, fma(t74, t180, fma(t11, t184, t12 * t182)));
-    let t195 = fma(t61, t188, fma(t60, t187, t193 + t194));
-    let t196 = t12 * fma(-t90, t167, fma(t91, t166, fma(t11, t169, t12 * t168)));
-    let t197 = t11 * fma(-t91, t165, fma(t89, t167, fma(t11, t171, t12 * t169)));
-    let t198 = fma(t61, t175, fma(t60, t174, t196 + t197));
-    let t199 = t12 * t158;
-    let t200 = t11 * t159;
-    let t201 = fma(t61, t162, fma(t60, t161, t199 + t200));
-    let t202 = t12 * t142;
-    let t203 = t11 * t143;
-    let t204 = fma(t61, t146, fma(t60, t145, t202 + t203));
-    let t205 = fma(t76, t176, fma(t75, t175, fma(t74, t174, t196 + t197)));
-    let t206 = fma(t76, t163, fma(t75, t162, fma(t74, t161, t199 + t200)));
-    let t207 = fma(t76, t147, fma(t75, t146, fma(t74, t145, t202 + t203)));
-    let t208 = fma(t91, t163, fma(t90, t162, fma(t89, t161, t199 + t200)));
-    let t209 = fma(t91, t147, fma(t90, t146, fma(t89, t145, t202 + t203)));
-    let t6_f = fma(t104, t145, fma(t37, t144, fma(t34, t143, t31 * t142)));
-    let t210 = fma(t106, t147, fma(t105, t146, t6_f));
-    let t7_f = fma(t104, t161, fma(t37, t160, fma(t34, t159, t31 * t158)));
     [
         [
             fma(
-                -t59,
-                p.m1 * t59,
-                fma(p.m1, fma(t59, t59, fma(t58, t58, t57 * t57)), p.i1zz),
+                -p.c1z,
+                p.m1 * p.c1z,
+                fma(p.m1, fma(p.c1z, p.c1z, fma(p.c1x, p.c1x, p.c1y * p.c1y)), p.i1zz),
             )
                 + (fma(
-                    -t64,
-                    t72,
+                    -t45,
+                    t47,
                     fma(
-                        t19,
-                        fma(p.i2zz, t19, p.i2xz * t18),
-                        t18 * fma(p.i2xz, t19, p.i2xx * t18),
-                    ) + t73,
+                        t9,
+                        fma(p.i2zz, t9, p.i2xz * t11),
+                        t11 * fma(p.i2xx, t11, p.i2xz * t9),
+                    ) + t48,
                 )
                     + (fma(
-                        -t79,
-                        t87,
+                        -t51,
+                        t53,
                         fma(
-                            t28,
-                            fma(p.i3zz, t28, p.i3xz * t27),
-                            t27 * fma(p.i3xz, t28, p.i3xx * t27),
-                        ) + t88,
+                            t18,
+                            fma(p.i3zz, t18, p.i3xz * t17),
+                            t17 * fma(p.i3xz, t18, p.i3xx * t17),
+                        ) + t54,
                     )
                         + (fma(
-                            -t94,
-                            t102,
+                            -t57,
+                            t59,
                             fma(
-                                t37,
-                                fma(p.i4zz, t37, p.i4xz * t36),
-                                t36 * fma(p.i4xz, t37, p.i4xx * t36),
-                            ) + t103,
-                        ) + t157))),
-            t192,
-            t186,
-            t173,
-            t160,
-            t144,
+                                t24,
+                                fma(p.i4zz, t24, p.i4xz * t23),
+                                t23 * fma(p.i4xz, t24, p.i4xx * t23),
+                            ) + t60,
+                        ) + t106))),
+            t131,
+            t128,
+            t118,
+            t108,
+            t97,
         ],
         [
-            t192,
+            t131,
+            fma(
+                t43,
+                fma(t43, p.m2 + t121, t130),
+                fma(t43, t130, fma(-p.c2y, t46, p.i2yy + t48) + t125),
+            ),
+            t132,
+            t133,
+            t134,
+            t135,
+        ],
+        [
+            t128,
+            t132,
+            fma(t16, fma(t16, t121, -t122), fma(t49, t129, t127)),
+            t136,
+            t137,
+            t138,
+        ],
+        [t118, t133, t136, fma(t22, t120, fma(t55, t119, t117)), t139, t140],
+        [
+            t108,
+            t134,
+            t137,
+            t139,
             fma(
                 t61,
-                fma(-t12, t190, t61 * t189),
+                fma(t24, t101, fma(-t21, t103, t61 * t100)),
                 fma(
-                    t60,
-                    fma(t11, t190, t60 * t189),
-                    fma(
-                        t11,
-                        fma(
-                            t60,
-                            t190,
+                    t24,
+                    t108,
+                    t21
+                        * fma(
+                            -t61,
+                            t103,
                             fma(
-                                t11,
-                                fma(
-                                    -t63,
-                                    t71,
-                                    fma(
-                                        t17,
-                                        t69,
-                                        fma(
-                                            t11,
-                                            fma(p.i2yz, t17, fma(p.i2yy, t11, p.i2xy * t16)),
-                                            t16 * t68,
-                                        ),
-                                    ) + t73,
-                                ) + t184,
-                                t12 * t191,
+                                t24,
+                                t104,
+                                t21
+                                    * (fma(-t62, t70, fma(t21, t67, fma(t27, t66, t26 * t65)))
+                                        + t73 + t90),
                             ),
                         ),
-                        t12
-                            * fma(
-                                -t61,
-                                t190,
-                                fma(
-                                    t11,
-                                    t191,
-                                    t12
-                                        * (fma(-t62, t70, fma(t15, t67, fma(t12, t66, t14 * t65)))
-                                            + t73 + t181),
-                                ),
-                            ),
-                    ),
                 ),
             ),
-            t195,
-            t198,
-            t201,
-            t204,
+            t141,
         ],
         [
-            t186,
-            t195,
-            fma(
-                t76,
-                fma(t12, t179, fma(-t11, t178, t76 * t177)),
-                fma(t75, t188, fma(t74, t187, t193 + t194)),
-            ),
-            t205,
-            t206,
-            t207,
-        ],
-        [
-            t173,
-            t198,
-            t205,
-            fma(t91, t176, fma(t90, t175, fma(t89, t174, t196 + t197))),
-            t208,
-            t209,
-        ],
-        [t160, t201, t206, t208, fma(t106, t163, fma(t105, t162, t7_f)), t210],
-        [
-            t144,
-            t204,
-            t207,
-            t209,
-            t210,
+            t97,
+            t135,
+            t138,
+            t140,
+            t141,
             fma(p.m6, fma(p.c6y, p.c6y, p.c6z * p.c6z), p.i6xx),
         ],
     ]
@@ -666,7 +550,6 @@ pub fn coriolis_matrix(
     q: &[f64; DOF],
     dq: &[f64; DOF],
 ) -> [[f64; DOF]; DOF] {
-    let q1 = q[0];
     let q2 = q[1];
     let q3 = q[2];
     let q4 = q[3];
@@ -678,967 +561,570 @@ pub fn coriolis_matrix(
     let dq4 = dq[3];
     let dq5 = dq[4];
     let dq6 = dq[5];
-    let t0 = q1.sin();
-    let t1 = q2.cos();
-    let t2 = q2.sin();
-    let t3 = q3.cos();
-    let t4 = q3.sin();
-    let t5 = q4.cos();
-    let t6 = q4.sin();
-    let t7 = q5.cos();
-    let t8 = q5.sin();
-    let t9 = q6.cos();
-    let t10 = q6.sin();
-    let t11 = q1.cos();
-    let t12 = -t0;
-    let t13 = t0;
-    let t14 = t1 * t11;
-    let t15 = t2 * t11;
-    let t16 = t1 * t13;
-    let t17 = t2 * t13;
-    let t18 = -t2;
-    let t19 = t1;
-    let t20 = p.o1z + p.o2z;
-    let t21 = fma(-t4, t15, t3 * t14);
-    let t22 = fma(t3, t15, t4 * t14);
-    let t23 = p.o3x * t14;
-    let t24 = fma(-t4, t17, t3 * t16);
-    let t25 = fma(t3, t17, t4 * t16);
-    let t26 = p.o3x * t16;
-    let t27 = fma(-t4, t19, t3 * t18);
-    let t28 = fma(t3, t19, t4 * t18);
-    let t29 = fma(p.o3x, t18, t20);
-    let t30 = fma(-t6, t22, t5 * t21);
-    let t31 = fma(t5, t22, t6 * t21);
-    let t32 = fma(p.o4z, t22, fma(p.o4x, t21, t23));
-    let t33 = fma(-t6, t25, t5 * t24);
-    let t34 = fma(t5, t25, t6 * t24);
-    let t35 = fma(p.o4z, t25, fma(p.o4x, t24, t26));
-    let t36 = fma(-t6, t28, t5 * t27);
-    let t37 = fma(t5, t28, t6 * t27);
-    let t38 = fma(p.o4z, t28, fma(p.o4x, t27, t29));
-    let t39 = fma(t8, t12, t7 * t30);
-    let t40 = fma(-t8, t30, t7 * t12);
-    let t41 = fma(p.o5x, t30, t32);
-    let t42 = fma(t8, t11, t7 * t33);
-    let t43 = fma(-t8, t33, t7 * t11);
-    let t44 = fma(p.o5x, t33, t35);
-    let t45 = t7 * t36;
-    let t46 = -t8 * t36;
-    let t47 = fma(p.o5x, t36, t38);
-    let t48 = fma(t10, t31, t9 * t40);
-    let t49 = fma(-t10, t40, t9 * t31);
-    let t50 = fma(p.o6x, t39, t41);
-    let t51 = fma(t10, t34, t9 * t43);
-    let t52 = fma(-t10, t43, t9 * t34);
-    let t53 = fma(p.o6x, t42, t44);
-    let t54 = fma(t10, t37, t9 * t46);
-    let t55 = fma(-t10, t46, t9 * t37);
-    let t56 = fma(p.o6x, t45, t47);
-    let t57 = fma(p.m6, fma(-p.c6y, p.c6y, p.c6z * p.c6z), p.i6yy - p.i6zz);
-    let t58 = fma(-p.m6 * p.c6y, p.c6z, p.i6yz);
-    let t59 = fma(p.c1y, t12, p.c1x * t11);
-    let t60 = fma(p.c1y, t11, p.c1x * t13);
-    let t61 = -t11 * t20;
-    let t62 = t12 * t20;
-    let t63 = dq2 * t12;
-    let t64 = dq2 * t11;
-    let t65 = dq2 * t61;
-    let t66 = dq2 * t62;
-    let t67 = -dq1 * t11;
-    let t68 = dq1 * t12;
-    let t69 = fma(-t12, t64, t11 * t63);
-    let t70 = -dq1 * t62;
-    let t71 = dq1 * t61;
-    let t72 = fma(-t12, t66, fma(t11, t65, fma(-t61, t64, t62 * t63)));
-    let t73 = fma(p.c2z, t15, fma(p.c2y, t12, p.c2x * t14));
-    let t74 = fma(p.c2z, t17, fma(p.c2y, t11, p.c2x * t16));
-    let t75 = fma(p.c2z, t19, fma(p.c2x, t18, t20));
-    let t76 = fma(p.i2xz, t15, fma(p.i2xy, t12, p.i2xx * t14));
-    let t77 = fma(p.i2yz, t15, fma(p.i2yy, t12, p.i2xy * t14));
-    let t78 = fma(p.i2zz, t15, fma(p.i2yz, t12, p.i2xz * t14));
-    let t79 = fma(p.i2xz, t17, fma(p.i2xy, t11, p.i2xx * t16));
-    let t80 = fma(p.i2zz, t17, fma(p.i2yz, t11, p.i2xz * t16));
-    let t81 = fma(t15, t78, fma(t12, t77, t14 * t76));
-    let t82 = fma(t17, t78, fma(t11, t77, t16 * t76));
-    let t83 = fma(t19, t78, t18 * t76);
-    let t84 = fma(
-        t17,
-        t80,
-        fma(t11, fma(p.i2yz, t17, fma(p.i2yy, t11, p.i2xy * t16)), t16 * t79),
+    let t0 = q2.sin();
+    let t1 = q3.cos();
+    let t2 = q3.sin();
+    let t3 = q4.cos();
+    let t4 = q4.sin();
+    let t5 = q5.cos();
+    let t6 = q5.sin();
+    let t7 = q6.cos();
+    let t8 = q6.sin();
+    let t9 = q2.cos();
+    let t10 = t0;
+    let t11 = -t0;
+    let t12 = t1 * t9;
+    let t13 = t2 * t9;
+    let t14 = fma(-t2, t10, t12);
+    let t15 = fma(t1, t10, t13);
+    let t16 = p.o3x * t9;
+    let t17 = fma(t1, t11, -t13);
+    let t18 = fma(t2, t11, t12);
+    let t19 = fma(p.o3x, t11, p.o2z);
+    let t20 = fma(-t4, t15, t3 * t14);
+    let t21 = fma(t3, t15, t4 * t14);
+    let t22 = fma(p.o4z, t15, fma(p.o4x, t14, t16));
+    let t23 = fma(-t4, t18, t3 * t17);
+    let t24 = fma(t3, t18, t4 * t17);
+    let t25 = fma(p.o4z, t18, fma(p.o4x, t17, t19));
+    let t26 = t5 * t20;
+    let t27 = -t6 * t20;
+    let t28 = fma(p.o5x, t20, t22);
+    let t29 = t6;
+    let t30 = t5;
+    let t31 = t5 * t23;
+    let t32 = -t6 * t23;
+    let t33 = fma(p.o5x, t23, t25);
+    let t34 = fma(t8, t21, t7 * t27);
+    let t35 = fma(-t8, t27, t7 * t21);
+    let t36 = fma(p.o6x, t26, t28);
+    let t37 = t7 * t30;
+    let t38 = -t8 * t30;
+    let t39 = p.o6x * t29;
+    let t40 = fma(t8, t24, t7 * t32);
+    let t41 = fma(-t8, t32, t7 * t24);
+    let t42 = fma(p.o6x, t31, t33);
+    let t43 = fma(p.m6, fma(-p.c6y, p.c6y, p.c6z * p.c6z), p.i6yy - p.i6zz);
+    let t44 = fma(-p.m6 * p.c6y, p.c6z, p.i6yz);
+    let t45 = -p.o2z;
+    let t46 = dq2 * t45;
+    let t47 = t46;
+    let t48 = -dq1;
+    let t49 = dq1 * t45;
+    let t50 = t47 - t46;
+    let t51 = fma(p.c2z, t10, p.c2x * t9);
+    let t52 = fma(p.c2z, t9, fma(p.c2x, t11, p.o2z));
+    let t53 = fma(p.i2yz, t10, p.i2xy * t9);
+    let t54 = fma(
+        t9,
+        fma(p.i2zz, t10, p.i2xz * t9),
+        t11 * fma(p.i2xz, t10, p.i2xx * t9),
     );
-    let t85 = fma(t19, t80, t18 * t79);
-    let t86 = fma(
-        t19,
-        fma(p.i2zz, t19, p.i2xz * t18),
-        t18 * fma(p.i2xz, t19, p.i2xx * t18),
+    let t55 = p.m2 * t51;
+    let t56 = fma(-p.c2y, t55, t53);
+    let t57 = fma(-t52, t55, t54);
+    let t58 = dq1 * t51;
+    let t59 = -dq2 * t51;
+    let t60 = p.m2 * t58;
+    let t61 = p.m2 * t59;
+    let t62 = p.m2
+        * fma(t52, t59, fma(p.c2y, t58, t51 * fma(-dq1, p.c2y, fma(dq2, t52, t47))));
+    let t63 = -t19;
+    let t64 = dq2 + dq3;
+    let t65 = fma(dq3, t63, t47);
+    let t66 = dq3 * t16;
+    let t67 = fma(t16, t64, -t66);
+    let t68 = dq1 * t63;
+    let t69 = fma(-t63, t64, t65);
+    let t70 = fma(p.c3z, t15, fma(p.c3x, t14, t16));
+    let t71 = fma(p.c3z, t18, fma(p.c3x, t17, t19));
+    let t72 = fma(p.i3yz, t15, p.i3xy * t14);
+    let t73 = fma(
+        t18,
+        fma(p.i3zz, t15, p.i3xz * t14),
+        t17 * fma(p.i3xz, t15, p.i3xx * t14),
     );
-    let t87 = p.m2 * t73;
-    let t88 = p.m2 * t74;
-    let t89 = p.m2 * t75;
-    let t90 = p.m2 * fma(t75, t75, fma(t74, t74, t73 * t73));
-    let t91 = fma(-t73, t87, t81) + t90;
-    let t92 = fma(-t74, t87, t82);
-    let t93 = fma(-t75, t87, t83);
-    let t94 = fma(-t74, t88, t84 + t90);
-    let t95 = fma(-t75, t88, t85);
-    let t96 = fma(-t75, t89, t86 + t90);
-    let t97 = fma(-dq1, t74, fma(t64, t75, t65));
-    let t98 = fma(-t63, t75, fma(dq1, t73, t66));
-    let t99 = fma(-t64, t73, t63 * t74);
-    let t100 = t64 * t83;
-    let t101 = dq1 * t82;
-    let t102 = t63 * t85;
-    let t103 = p.m2 * t97;
-    let t104 = p.m2 * t98;
-    let t105 = p.m2 * t99;
-    let t106 = p.m2 * fma(t75, t99, fma(t74, t98, t73 * t97));
-    let t107 = -t11 * t29;
-    let t108 = t12 * t29;
-    let t109 = fma(-t12, t26, t11 * t23);
-    let t110 = fma(dq3, t12, t63);
-    let t111 = fma(dq3, t11, t64);
-    let t112 = fma(dq3, t107, t65);
-    let t113 = fma(dq3, t108, t66);
-    let t114 = dq3 * t109;
-    let t115 = fma(-t12, t111, t11 * t110);
-    let t116 = fma(-t11, t114, fma(-dq1, t108, t109 * t111));
-    let t117 = fma(t12, t114, fma(-t109, t110, dq1 * t107));
-    let t118 = fma(-t12, t113, fma(t11, t112, fma(-t107, t111, t108 * t110)));
-    let t119 = fma(p.c3z, t22, fma(p.c3y, t12, fma(p.c3x, t21, t23)));
-    let t120 = fma(p.c3z, t25, fma(p.c3y, t11, fma(p.c3x, t24, t26)));
-    let t121 = fma(p.c3z, t28, fma(p.c3x, t27, t29));
-    let t122 = fma(p.i3xz, t22, fma(p.i3xy, t12, p.i3xx * t21));
-    let t123 = fma(p.i3yz, t22, fma(p.i3yy, t12, p.i3xy * t21));
-    let t124 = fma(p.i3zz, t22, fma(p.i3yz, t12, p.i3xz * t21));
-    let t125 = fma(p.i3xz, t25, fma(p.i3xy, t11, p.i3xx * t24));
-    let t126 = fma(p.i3zz, t25, fma(p.i3yz, t11, p.i3xz * t24));
-    let t127 = fma(t22, t124, fma(t12, t123, t21 * t122));
-    let t128 = fma(t25, t124, fma(t11, t123, t24 * t122));
-    let t129 = fma(t28, t124, t27 * t122);
+    let t74 = p.m3 * t70;
+    let t75 = p.m3 * p.c3y;
+    let t76 = p.m3 * t71;
+    let t77 = fma(-p.c3y, t74, t72);
+    let t78 = fma(-t71, t74, t73);
+    let t79 = fma(-dq1, p.c3y, fma(t64, t71, t65));
+    let t80 = dq1 * t70;
+    let t81 = fma(-t64, t70, t66);
+    let t82 = p.m3 * t80;
+    let t83 = p.m3 * t81;
+    let t84 = p.m3 * fma(t71, t81, fma(p.c3y, t80, t70 * t79));
+    let t85 = -t25;
+    let t86 = dq4 + t64;
+    let t87 = fma(dq4, t85, t65);
+    let t88 = fma(dq4, t22, t66);
+    let t89 = fma(t22, t86, -t88);
+    let t90 = dq1 * t85;
+    let t91 = fma(-t85, t86, t87);
+    let t92 = fma(p.c4z, t21, fma(p.c4x, t20, t22));
+    let t93 = fma(p.c4z, t24, fma(p.c4x, t23, t25));
+    let t94 = fma(p.i4yz, t21, p.i4xy * t20);
+    let t95 = fma(
+        t24,
+        fma(p.i4zz, t21, p.i4xz * t20),
+        t23 * fma(p.i4xz, t21, p.i4xx * t20),
+    );
+    let t96 = p.m4 * t92;
+    let t97 = p.m4 * p.c4y;
+    let t98 = p.m4 * t93;
+    let t99 = fma(-p.c4y, t96, t94);
+    let t100 = fma(-t93, t96, t95);
+    let t101 = fma(-dq1, p.c4y, fma(t86, t93, t87));
+    let t102 = dq1 * t92;
+    let t103 = fma(-t86, t92, t88);
+    let t104 = p.m4 * t102;
+    let t105 = p.m4 * t103;
+    let t106 = p.m4 * fma(t93, t103, fma(p.c4y, t102, t92 * t101));
+    let t107 = fma(-t24, t28, t21 * t33);
+    let t108 = dq5 * t21;
+    let t109 = fma(dq5, t24, dq1);
+    let t110 = dq5 * t107;
+    let t111 = t24 * t86;
+    let t112 = fma(-t24, t108, t21 * t109);
+    let t113 = -t21 * t86;
+    let t114 = fma(-t107, t109, t24 * t110);
+    let t115 = fma(-t24, t87, t21 * t88);
+    let t116 = fma(-t21, t110, t107 * t108);
+    let t117 = fma(p.c5z, t21, fma(p.c5x, t26, t28));
+    let t118 = p.c5x * t29;
+    let t119 = fma(p.c5z, t24, fma(p.c5x, t31, t33));
+    let t120 = fma(p.i5xz, t21, fma(p.i5xy, t27, p.i5xx * t26));
+    let t121 = fma(p.i5yz, t21, fma(p.i5yy, t27, p.i5xy * t26));
+    let t122 = fma(p.i5zz, t21, fma(p.i5yz, t27, p.i5xz * t26));
+    let t123 = fma(p.i5xy, t30, p.i5xx * t29);
+    let t124 = fma(p.i5yy, t30, p.i5xy * t29);
+    let t125 = fma(t21, t122, fma(t27, t121, t26 * t120));
+    let t126 = fma(t30, t121, t29 * t120);
+    let t127 = fma(t24, t122, fma(t32, t121, t31 * t120));
+    let t128 = fma(t30, t124, t29 * t123);
+    let t129 = fma(t24, fma(p.i5yz, t30, p.i5xz * t29), fma(t32, t124, t31 * t123));
     let t130 = fma(
-        t25,
-        t126,
-        fma(t11, fma(p.i3yz, t25, fma(p.i3yy, t11, p.i3xy * t24)), t24 * t125),
+        t24,
+        fma(p.i5zz, t24, fma(p.i5yz, t32, p.i5xz * t31)),
+        fma(
+            t32,
+            fma(p.i5yz, t24, fma(p.i5yy, t32, p.i5xy * t31)),
+            t31 * fma(p.i5xz, t24, fma(p.i5xy, t32, p.i5xx * t31)),
+        ),
     );
-    let t131 = fma(t28, t126, t27 * t125);
-    let t132 = fma(
-        t28,
-        fma(p.i3zz, t28, p.i3xz * t27),
-        t27 * fma(p.i3xz, t28, p.i3xx * t27),
-    );
-    let t133 = p.m3 * t119;
-    let t134 = p.m3 * t120;
-    let t135 = p.m3 * t121;
-    let t136 = p.m3 * fma(t121, t121, fma(t120, t120, t119 * t119));
-    let t137 = fma(-t119, t133, t127) + t136;
-    let t138 = fma(-t120, t133, t128);
-    let t139 = fma(-t121, t133, t129);
-    let t140 = fma(-t120, t134, t130 + t136);
-    let t141 = fma(-t121, t134, t131);
-    let t142 = fma(-t121, t135, t132 + t136);
-    let t143 = fma(-dq1, t120, fma(t111, t121, t112));
-    let t144 = fma(-t110, t121, fma(dq1, t119, t113));
-    let t145 = fma(-t111, t119, fma(t110, t120, t114));
-    let t146 = t111 * t129;
-    let t147 = dq1 * t128;
-    let t148 = t110 * t131;
-    let t149 = p.m3 * t143;
-    let t150 = p.m3 * t144;
-    let t151 = p.m3 * t145;
-    let t152 = p.m3 * fma(t121, t145, fma(t120, t144, t119 * t143));
-    let t153 = -t11 * t38;
-    let t154 = t12 * t38;
-    let t155 = fma(-t12, t35, t11 * t32);
-    let t156 = fma(dq4, t12, t110);
-    let t157 = fma(dq4, t11, t111);
-    let t158 = fma(dq4, t153, t112);
-    let t159 = fma(dq4, t154, t113);
-    let t160 = fma(dq4, t155, t114);
-    let t161 = fma(-t12, t157, t11 * t156);
-    let t162 = fma(-t11, t160, fma(-dq1, t154, t155 * t157));
-    let t163 = fma(t12, t160, fma(-t155, t156, dq1 * t153));
-    let t164 = fma(-t12, t159, fma(t11, t158, fma(-t153, t157, t154 * t156)));
-    let t165 = fma(p.c4z, t31, fma(p.c4y, t12, fma(p.c4x, t30, t32)));
-    let t166 = fma(p.c4z, t34, fma(p.c4y, t11, fma(p.c4x, t33, t35)));
-    let t167 = fma(p.c4z, t37, fma(p.c4x, t36, t38));
-    let t168 = fma(p.i4xz, t31, fma(p.i4xy, t12, p.i4xx * t30));
-    let t169 = fma(p.i4yz, t31, fma(p.i4yy, t12, p.i4xy * t30));
-    let t170 = fma(p.i4zz, t31, fma(p.i4yz, t12, p.i4xz * t30));
-    let t171 = fma(p.i4xz, t34, fma(p.i4xy, t11, p.i4xx * t33));
-    let t172 = fma(p.i4zz, t34, fma(p.i4yz, t11, p.i4xz * t33));
-    let t173 = fma(t31, t170, fma(t12, t169, t30 * t168));
-    let t174 = fma(t34, t170, fma(t11, t169, t33 * t168));
-    let t175 = fma(t37, t170, t36 * t168);
-    let t176 = fma(
-        t34,
-        t172,
-        fma(t11, fma(p.i4yz, t34, fma(p.i4yy, t11, p.i4xy * t33)), t33 * t171),
-    );
-    let t177 = fma(t37, t172, t36 * t171);
+    let t131 = p.m5 * t117;
+    let t132 = p.m5 * t118;
+    let t133 = p.m5 * t119;
+    let t134 = p.m5 * fma(t119, t119, fma(t118, t118, t117 * t117));
+    let t135 = fma(-t117, t131, t125) + t134;
+    let t136 = fma(-t118, t131, t126);
+    let t137 = fma(-t119, t131, t127);
+    let t138 = fma(-t118, t132, t128 + t134);
+    let t139 = fma(-t119, t132, t129);
+    let t140 = fma(-t119, t133, t130 + t134);
+    let t141 = fma(-t109, t118, fma(t86, t119, t87));
+    let t142 = fma(-t108, t119, fma(t109, t117, t110));
+    let t143 = fma(-t86, t117, fma(t108, t118, t88));
+    let t144 = t108 * t129;
+    let t145 = p.m5 * t141;
+    let t146 = p.m5 * t142;
+    let t147 = p.m5 * t143;
+    let t148 = p.m5 * fma(t119, t143, fma(t118, t142, t117 * t141));
+    let t149 = fma(-t29, t42, t31 * t39);
+    let t150 = fma(-t31, t36, t26 * t42);
+    let t151 = fma(-t26, t39, t29 * t36);
+    let t152 = fma(dq6, t26, t108);
+    let t153 = fma(dq6, t29, t86);
+    let t154 = fma(dq6, t31, t109);
+    let t155 = fma(dq6, t149, t87);
+    let t156 = fma(dq6, t150, t110);
+    let t157 = fma(dq6, t151, t88);
+    let t158 = fma(-t29, t154, t31 * t153);
+    let t159 = fma(-t31, t152, t26 * t154);
+    let t160 = fma(-t26, t153, t29 * t152);
+    let t161 = fma(-t29, t157, fma(t31, t156, fma(-t150, t154, t151 * t153)));
+    let t162 = fma(-t31, t155, fma(t26, t157, fma(-t151, t152, t149 * t154)));
+    let t163 = fma(-t26, t156, fma(t29, t155, fma(-t149, t153, t150 * t152)));
+    let t164 = fma(p.c6z, t35, fma(p.c6y, t34, fma(p.c6x, t26, t36)));
+    let t165 = fma(p.c6z, t38, fma(p.c6y, t37, fma(p.c6x, t29, t39)));
+    let t166 = fma(p.c6z, t41, fma(p.c6y, t40, fma(p.c6x, t31, t42)));
+    let t167 = fma(p.i6xz, t35, fma(p.i6xy, t34, p.i6xx * t26));
+    let t168 = fma(p.i6yz, t35, fma(p.i6yy, t34, p.i6xy * t26));
+    let t169 = fma(p.i6zz, t35, fma(p.i6yz, t34, p.i6xz * t26));
+    let t170 = fma(p.i6xz, t38, fma(p.i6xy, t37, p.i6xx * t29));
+    let t171 = fma(p.i6yz, t38, fma(p.i6yy, t37, p.i6xy * t29));
+    let t172 = fma(p.i6zz, t38, fma(p.i6yz, t37, p.i6xz * t29));
+    let t173 = fma(t35, t169, fma(t34, t168, t26 * t167));
+    let t174 = fma(t38, t169, fma(t37, t168, t29 * t167));
+    let t175 = fma(t41, t169, fma(t40, t168, t31 * t167));
+    let t176 = fma(t38, t172, fma(t37, t171, t29 * t170));
+    let t177 = fma(t41, t172, fma(t40, t171, t31 * t170));
     let t178 = fma(
-        t37,
-        fma(p.i4zz, t37, p.i4xz * t36),
-        t36 * fma(p.i4xz, t37, p.i4xx * t36),
-    );
-    let t179 = p.m4 * t165;
-    let t180 = p.m4 * t166;
-    let t181 = p.m4 * t167;
-    let t182 = p.m4 * fma(t167, t167, fma(t166, t166, t165 * t165));
-    let t183 = fma(-t165, t179, t173) + t182;
-    let t184 = fma(-t166, t179, t174);
-    let t185 = fma(-t167, t179, t175);
-    let t186 = fma(-t166, t180, t176 + t182);
-    let t187 = fma(-t167, t180, t177);
-    let t188 = fma(-t167, t181, t178 + t182);
-    let t189 = fma(-dq1, t166, fma(t157, t167, t158));
-    let t190 = fma(-t156, t167, fma(dq1, t165, t159));
-    let t191 = fma(-t157, t165, fma(t156, t166, t160));
-    let t192 = t157 * t175;
-    let t193 = dq1 * t174;
-    let t194 = t156 * t177;
-    let t195 = p.m4 * t189;
-    let t196 = p.m4 * t190;
-    let t197 = p.m4 * t191;
-    let t198 = p.m4 * fma(t167, t191, fma(t166, t190, t165 * t189));
-    let t199 = fma(-t34, t47, t37 * t44);
-    let t200 = fma(-t37, t41, t31 * t47);
-    let t201 = fma(-t31, t44, t34 * t41);
-    let t202 = fma(dq5, t31, t156);
-    let t203 = fma(dq5, t34, t157);
-    let t204 = fma(dq5, t37, dq1);
-    let t205 = fma(dq5, t199, t158);
-    let t206 = fma(dq5, t200, t159);
-    let t207 = fma(dq5, t201, t160);
-    let t208 = fma(-t34, t204, t37 * t203);
-    let t209 = fma(-t37, t202, t31 * t204);
-    let t210 = fma(-t31, t203, t34 * t202);
-    let t211 = fma(-t34, t207, fma(t37, t206, fma(-t200, t204, t201 * t203)));
-    let t212 = fma(-t37, t205, fma(t31, t207, fma(-t201, t202, t199 * t204)));
-    let t213 = fma(-t31, t206, fma(t34, t205, fma(-t199, t203, t200 * t202)));
-    let t214 = fma(p.c5z, t31, fma(p.c5x, t39, t41));
-    let t215 = fma(p.c5z, t34, fma(p.c5x, t42, t44));
-    let t216 = fma(p.c5z, t37, fma(p.c5x, t45, t47));
-    let t217 = fma(p.i5xz, t31, fma(p.i5xy, t40, p.i5xx * t39));
-    let t218 = fma(p.i5yz, t31, fma(p.i5yy, t40, p.i5xy * t39));
-    let t219 = fma(p.i5zz, t31, fma(p.i5yz, t40, p.i5xz * t39));
-    let t220 = fma(p.i5xz, t34, fma(p.i5xy, t43, p.i5xx * t42));
-    let t221 = fma(p.i5yz, t34, fma(p.i5yy, t43, p.i5xy * t42));
-    let t222 = fma(p.i5zz, t34, fma(p.i5yz, t43, p.i5xz * t42));
-    let t223 = fma(t31, t219, fma(t40, t218, t39 * t217));
-    let t224 = fma(t34, t219, fma(t43, t218, t42 * t217));
-    let t225 = fma(t37, t219, fma(t46, t218, t45 * t217));
-    let t226 = fma(t34, t222, fma(t43, t221, t42 * t220));
-    let t227 = fma(t37, t222, fma(t46, t221, t45 * t220));
-    let t228 = fma(
-        t37,
-        fma(p.i5zz, t37, fma(p.i5yz, t46, p.i5xz * t45)),
+        t41,
+        fma(p.i6zz, t41, fma(p.i6yz, t40, p.i6xz * t31)),
         fma(
-            t46,
-            fma(p.i5yz, t37, fma(p.i5yy, t46, p.i5xy * t45)),
-            t45 * fma(p.i5xz, t37, fma(p.i5xy, t46, p.i5xx * t45)),
+            t40,
+            fma(p.i6yz, t41, fma(p.i6yy, t40, p.i6xy * t31)),
+            t31 * fma(p.i6xz, t41, fma(p.i6xy, t40, p.i6xx * t31)),
         ),
     );
-    let t229 = p.m5 * t214;
-    let t230 = p.m5 * t215;
-    let t231 = p.m5 * t216;
-    let t232 = p.m5 * fma(t216, t216, fma(t215, t215, t214 * t214));
-    let t233 = fma(-t214, t229, t223) + t232;
-    let t234 = fma(-t215, t229, t224);
-    let t235 = fma(-t216, t229, t225);
-    let t236 = fma(-t215, t230, t226 + t232);
-    let t237 = fma(-t216, t230, t227);
-    let t238 = fma(-t216, t231, t228 + t232);
-    let t239 = fma(-t204, t215, fma(t203, t216, t205));
-    let t240 = fma(-t202, t216, fma(t204, t214, t206));
-    let t241 = fma(-t203, t214, fma(t202, t215, t207));
-    let t242 = t203 * t225;
-    let t243 = t204 * t224;
-    let t244 = t202 * t227;
-    let t245 = p.m5 * t239;
-    let t246 = p.m5 * t240;
-    let t247 = p.m5 * t241;
-    let t248 = p.m5 * fma(t216, t241, fma(t215, t240, t214 * t239));
-    let t249 = fma(-t42, t56, t45 * t53);
-    let t250 = fma(-t45, t50, t39 * t56);
-    let t251 = fma(-t39, t53, t42 * t50);
-    let t252 = fma(dq6, t39, t202);
-    let t253 = fma(dq6, t42, t203);
-    let t254 = fma(dq6, t45, t204);
-    let t255 = fma(dq6, t249, t205);
-    let t256 = fma(dq6, t250, t206);
-    let t257 = fma(dq6, t251, t207);
-    let t258 = fma(-t42, t254, t45 * t253);
-    let t259 = fma(-t45, t252, t39 * t254);
-    let t260 = fma(-t39, t253, t42 * t252);
-    let t261 = fma(-t42, t257, fma(t45, t256, fma(-t250, t254, t251 * t253)));
-    let t262 = fma(-t45, t255, fma(t39, t257, fma(-t251, t252, t249 * t254)));
-    let t263 = fma(-t39, t256, fma(t42, t255, fma(-t249, t253, t250 * t252)));
-    let t264 = fma(p.c6z, t49, fma(p.c6y, t48, fma(p.c6x, t39, t50)));
-    let t265 = fma(p.c6z, t52, fma(p.c6y, t51, fma(p.c6x, t42, t53)));
-    let t266 = fma(p.c6z, t55, fma(p.c6y, t54, fma(p.c6x, t45, t56)));
-    let t267 = fma(p.i6xz, t49, fma(p.i6xy, t48, p.i6xx * t39));
-    let t268 = fma(p.i6yz, t49, fma(p.i6yy, t48, p.i6xy * t39));
-    let t269 = fma(p.i6zz, t49, fma(p.i6yz, t48, p.i6xz * t39));
-    let t270 = fma(p.i6xz, t52, fma(p.i6xy, t51, p.i6xx * t42));
-    let t271 = fma(p.i6yz, t52, fma(p.i6yy, t51, p.i6xy * t42));
-    let t272 = fma(p.i6zz, t52, fma(p.i6yz, t51, p.i6xz * t42));
-    let t273 = fma(t49, t269, fma(t48, t268, t39 * t267));
-    let t274 = fma(t52, t269, fma(t51, t268, t42 * t267));
-    let t275 = fma(t55, t269, fma(t54, t268, t45 * t267));
-    let t276 = fma(t52, t272, fma(t51, t271, t42 * t270));
-    let t277 = fma(t55, t272, fma(t54, t271, t45 * t270));
-    let t278 = fma(
-        t55,
-        fma(p.i6zz, t55, fma(p.i6yz, t54, p.i6xz * t45)),
+    let t179 = p.m6 * t164;
+    let t180 = p.m6 * t165;
+    let t181 = p.m6 * t166;
+    let t182 = p.m6 * fma(t166, t166, fma(t165, t165, t164 * t164));
+    let t183 = fma(-t164, t179, t173) + t182;
+    let t184 = fma(-t165, t179, t174);
+    let t185 = fma(-t166, t179, t175);
+    let t186 = fma(-t165, t180, t176 + t182);
+    let t187 = fma(-t166, t180, t177);
+    let t188 = fma(-t166, t181, t178 + t182);
+    let t189 = fma(-t154, t165, fma(t153, t166, t155));
+    let t190 = fma(-t152, t166, fma(t154, t164, t156));
+    let t191 = fma(-t153, t164, fma(t152, t165, t157));
+    let t192 = t153 * t175;
+    let t193 = t154 * t174;
+    let t194 = t152 * t177;
+    let t195 = p.m6 * t189;
+    let t196 = p.m6 * t190;
+    let t197 = p.m6 * t191;
+    let t198 = p.m6 * fma(t166, t191, fma(t165, t190, t164 * t189));
+    let t0_f = fma(-t154, t176, fma(t153, t177, fma(-t152, t175, t154 * t173)));
+    let t199 = fma(-t164, t196, fma(-t165, t195, t0_f));
+    let t1_f = fma(-t154, t177, fma(t153, t178, fma(-t153, t173, t152 * t174)));
+    let t200 = fma(-t164, t197, fma(-t166, t195, t1_f));
+    let t201 = fma(-2.0 * t165, t196, fma(2.0, t198, fma(-2.0, t194, 2.0 * t193)));
+    let t2_f = fma(-t152, t178, fma(t154, t175, fma(-t153, t174, t152 * t176)));
+    let t202 = fma(-t165, t197, fma(-t166, t196, t2_f));
+    let t203 = fma(-2.0 * t166, t197, fma(2.0, t198, fma(-2.0, t192, 2.0 * t194)));
+    let t3_f = fma(t157, t180, fma(t154, t185, fma(t153, t184, t152 * t183)));
+    let t204 = fma(-t156, t181, t3_f);
+    let t4_f = fma(t155, t181, fma(t154, t187, fma(t153, t186, t152 * t184)));
+    let t205 = fma(-t157, t179, t4_f);
+    let t5_f = fma(t156, t179, fma(t154, t188, fma(t153, t187, t152 * t185)));
+    let t206 = fma(-t155, t180, t5_f);
+    let t207 = fma(t153, t181, fma(-t154, t180, p.m6 * t155));
+    let t208 = fma(t154, t179, fma(-t152, t181, p.m6 * t156));
+    let t209 = fma(t152, t180, fma(-t153, t179, p.m6 * t157));
+    let t6_f = fma(t151, t180, fma(t31, t185, fma(t29, t184, t26 * t183)));
+    let t210 = fma(-t150, t181, t6_f);
+    let t211 = fma(t29, t181, fma(-t31, t180, p.m6 * t149));
+    let t212 = fma(t31, t179, fma(-t26, t181, p.m6 * t150));
+    let t213 = fma(t26, t180, fma(-t29, t179, p.m6 * t151));
+    let t214 = t26 * fma(-2.0 * t164, t195, fma(2.0, t198, fma(-2.0, t193, 2.0 * t192)));
+    let t215 = t29 * t199;
+    let t216 = t31 * t200;
+    let t217 = t26 * t199;
+    let t218 = t29 * t201;
+    let t219 = t31 * t202;
+    let t220 = t26 * t200;
+    let t221 = t29 * t202;
+    let t222 = t31 * t203;
+    let t223 = t151 * t196;
+    let t224 = t150 * t197;
+    let t225 = t149 * t197;
+    let t226 = t151 * t195;
+    let t227 = t150 * t195;
+    let t228 = t149 * t196;
+    let t229 = t31 * t196;
+    let t230 = t29 * t197;
+    let t231 = t26 * t197;
+    let t232 = t31 * t195;
+    let t233 = t29 * t195;
+    let t234 = t26 * t196;
+    let t235 = t29 * t206;
+    let t236 = t31 * t205;
+    let t237 = t31 * t204;
+    let t238 = t26 * t206;
+    let t239 = t26 * t205;
+    let t240 = t29 * t204;
+    let t241 = t150 * t209;
+    let t242 = t151 * t208;
+    let t243 = t151 * t207;
+    let t244 = t149 * t209;
+    let t245 = t149 * t208;
+    let t246 = t150 * t207;
+    let t247 = t29 * t209;
+    let t248 = t31 * t208;
+    let t249 = t31 * t207;
+    let t250 = t26 * t209;
+    let t251 = t26 * t208;
+    let t252 = t29 * t207;
+    let t7_f = fma(t161, t181, fma(t160, t187, fma(t159, t186, t158 * t184)));
+    let t8_f = fma(0.5, t218, fma(0.5, t217, fma(-t163, t179, t7_f)));
+    let t9_f = fma(-0.5, t226, fma(0.5, t225, fma(0.5, t219, t8_f)));
+    let t10_f = fma(0.5, t243, fma(-0.5, t238, fma(0.5, t237, t9_f)));
+    let t253 = fma(-0.5, t244, t10_f);
+    let t11_f = fma(t162, t179, fma(t160, t188, fma(t159, t187, t158 * t185)));
+    let t12_f = fma(0.5, t221, fma(0.5, t220, fma(-t161, t180, t11_f)));
+    let t13_f = fma(-0.5, t228, fma(0.5, t227, fma(0.5, t222, t12_f)));
+    let t14_f = fma(0.5, t245, fma(-0.5, t240, fma(0.5, t239, t13_f)));
+    let t254 = fma(-0.5, t246, t14_f);
+    let t15_f = fma(-0.5, t229, fma(t159, t181, fma(-t160, t180, p.m6 * t161)));
+    let t255 = fma(-0.5, t248, fma(0.5, t247, fma(0.5, t230, t15_f)));
+    let t16_f = fma(-0.5, t233, fma(t158, t180, fma(-t159, t179, p.m6 * t163)));
+    let t256 = fma(-0.5, t252, fma(0.5, t251, fma(0.5, t234, t16_f)));
+    let t17_f = fma(0.5, t225, fma(0.5, t219, fma(0.5, t218, 0.5 * t217)));
+    let t18_f = fma(0.5, t238, fma(-0.5, t237, fma(-0.5, t226, t17_f)));
+    let t257 = fma(0.5, t244, fma(-0.5, t243, t18_f));
+    let t19_f = fma(0.5, t227, fma(0.5, t222, fma(0.5, t221, 0.5 * t220)));
+    let t20_f = fma(0.5, t240, fma(-0.5, t239, fma(-0.5, t228, t19_f)));
+    let t258 = fma(0.5, t246, fma(-0.5, t245, t20_f));
+    let t259 = fma(0.5, t248, fma(-0.5, t247, fma(-0.5, t229, 0.5 * t230)));
+    let t260 = fma(0.5, t252, fma(-0.5, t251, fma(-0.5, t233, 0.5 * t234)));
+    let t261 = p.m5 + p.m6;
+    let t262 = t131 + t179;
+    let t263 = t132 + t180;
+    let t264 = t133 + t181;
+    let t265 = t136 + t184;
+    let t266 = t137 + t185;
+    let t267 = t139 + t187;
+    let t268 = t145 + t195;
+    let t269 = t146 + t196;
+    let t21_f = fma(-t108, t130, fma(t109, t127, fma(-t86, t126, t108 * t128)));
+    let t270 = fma(-t118, t147, fma(-t119, t146, t21_f)) + t202;
+    let t271 = fma(-2.0 * t119, t147, fma(2.0, t148, fma(-2.0 * t86, t127, 2.0 * t144)))
+        + t203;
+    let t22_f = fma(t88, t132, fma(t109, t137, fma(t86, t136, t108 * t135)));
+    let t272 = fma(-t110, t133, t22_f) + t204;
+    let t273 = fma(t86, t133, fma(-t109, t132, p.m5 * t87)) + t207;
+    let t274 = fma(t109, t131, fma(-t108, t133, p.m5 * t110)) + t208;
+    let t275 = -t24 * t263;
+    let t276 = fma(t24, t262, fma(-t21, t264, t107 * t261));
+    let t277 = t21 * t263;
+    let t23_f = fma(-t109, t128, fma(t86, t129, fma(-t108, t127, t109 * t125)));
+    let t278 = t21 * (fma(-t117, t146, fma(-t118, t145, t23_f)) + t199);
+    let t279 = t24 * t270;
+    let t24_f = fma(-t109, t129, fma(t86, t130, fma(-t86, t125, t108 * t126)));
+    let t280 = t21 * (fma(-t117, t147, fma(-t119, t145, t24_f)) + t200);
+    let t281 = t24 * t271;
+    let t282 = t107 * t268;
+    let t283 = t24 * t269;
+    let t284 = t21 * t269;
+    let t285 = t24 * t272;
+    let t25_f = fma(t110, t131, fma(t109, t140, fma(t86, t139, t108 * t137)));
+    let t286 = t21 * (fma(-t87, t132, t25_f) + t206);
+    let t26_f = fma(t87, t133, fma(t109, t139, fma(t86, t138, t108 * t136)));
+    let t287 = t21 * (fma(-t88, t131, t26_f) + t205);
+    let t288 = t107 * t273;
+    let t289 = t24 * t274;
+    let t290 = t21 * t274;
+    let t27_f = fma(t114, t264, fma(t113, t267, fma(t112, t138 + t186, t111 * t265)));
+    let t28_f = fma(0.5, t279, fma(0.5, t278, fma(-t116, t262, t27_f)));
+    let t291 = fma(-0.5, t286, fma(0.5, t285, t28_f));
+    let t29_f = fma(-0.5, t283, fma(t112, t264, fma(-t113, t263, t114 * t261)));
+    let t292 = fma(-0.5, t289, t29_f);
+    let t30_f = fma(0.5, t284, fma(t111, t263, fma(-t112, t262, t116 * t261)));
+    let t293 = fma(0.5, t290, t30_f);
+    let t294 = fma(0.5, t286, fma(-0.5, t285, fma(0.5, t279, 0.5 * t278)));
+    let t295 = fma(-0.5, t283, 0.5 * t289);
+    let t296 = fma(-0.5, t290, 0.5 * t284);
+    let t297 = p.m4 + t261;
+    let t298 = t96 + t262;
+    let t299 = t97 + t263;
+    let t300 = t98 + t264;
+    let t301 = t99 + t265;
+    let t302 = t100 + t266;
+    let t303 = fma(p.m4, t101, t268);
+    let t304 = t104 + t269;
+    let t305 = t105 + (t147 + t197);
+    let t306 = fma(-2.0 * p.c4y, t104, fma(2.0, t106, 2.0 * dq1 * t94))
+        + (fma(-2.0 * t118, t146, fma(2.0, t148, fma(-2.0, t144, 2.0 * t109 * t126)))
+            + t201);
+    let t307 = fma(-p.c4y, t105, fma(-t93, t104, fma(-t86, t94, dq1 * t95))) + t270;
+    let t308 = fma(t88, t97, fma(dq1, t100, t86 * t99)) + t272;
+    let t309 = fma(t86, t98, fma(-dq1, t97, p.m4 * t87)) + t273;
+    let t310 = fma(dq1, t96, t274);
+    let t311 = fma(-t86, t96, p.m4 * t88)
+        + (fma(t108, t132, fma(-t86, t131, p.m5 * t88)) + t209);
+    let t312 = fma(t85, t297, t300);
+    let t313 = fma(t22, t297, -t298);
+    let t314 = t85 * t305;
+    let t315 = t22 * t303;
+    let t316 = t85 * t304;
+    let t317 = t22 * t309;
+    let t318 = t85 * t311;
+    let t319 = t85 * t310;
+    let t31_f = fma(-t91, t298, fma(t89, t300, fma(t48, t301, 0.5 * t306)));
+    let t32_f = fma(0.5, t317, fma(-0.5, t315, fma(0.5, t314, t31_f)));
+    let t320 = fma(-0.5, t318, t32_f);
+    let t321 = fma(t89, t297, fma(0.5, t311, 0.5 * t305));
+    let t33_f = fma(-0.5, t317, fma(-0.5, t315, fma(0.5, t314, 0.5 * t306)));
+    let t322 = fma(0.5, t318, t33_f);
+    let t323 = fma(-0.5, t311, 0.5 * t305);
+    let t324 = fma(-0.5, t303, 0.5 * t309);
+    let t325 = p.m3 + t297;
+    let t326 = t74 + t298;
+    let t327 = t75 + t299;
+    let t328 = t76 + t300;
+    let t329 = t77 + t301;
+    let t330 = t78 + t302;
+    let t331 = fma(p.m3, t79, t303);
+    let t332 = t82 + t304;
+    let t333 = t83 + t305;
+    let t334 = fma(-2.0 * p.c3y, t82, fma(2.0, t84, 2.0 * dq1 * t72)) + t306;
+    let t335 = fma(-p.c3y, t83, fma(-t71, t82, fma(-t64, t72, dq1 * t73))) + t307;
+    let t336 = fma(t66, t75, fma(dq1, t78, t64 * t77)) + t308;
+    let t337 = fma(t64, t76, fma(-dq1, t75, p.m3 * t65)) + t309;
+    let t338 = fma(dq1, t74, t310);
+    let t339 = fma(-t64, t74, p.m3 * t66) + t311;
+    let t340 = fma(t16, t325, -t326);
+    let t341 = t63 * t333;
+    let t342 = t16 * t331;
+    let t343 = t63 * t332;
+    let t344 = t16 * t337;
+    let t345 = t63 * t339;
+    let t346 = t63 * t338;
+    let t34_f = fma(-0.5, t344, fma(-0.5, t342, fma(0.5, t341, 0.5 * t334)));
+    let t347 = fma(0.5, t345, t34_f);
+    let t348 = fma(-0.5, t339, 0.5 * t333);
+    let t349 = t55 + t326;
+    let t350 = t61 + t333;
+    let t351 = fma(-p.c2y, t61, fma(-t52, t60, fma(-dq2, t53, dq1 * t54))) + t335;
+    let t352 = fma(dq1, t57, dq2 * t56) + t336;
+    let t353 = -dq2 * t55 + t339;
+    let t354 = t45 * (t60 + t332);
+    let t355 = t45 * fma(dq1, t55, t338);
+    let t356 = t48 * fma(t16, t327, t329);
+    let t357 = t48 * fma(t22, t299, t301);
+    let t358 = t48 * fma(-t107, t264, fma(t24, t266, t21 * (t135 + t183)));
+    let t359 = t48 * t210;
+    let t35_f = fma(t49, t349, fma(t48, t57 + t330, fma(-0.5, t352, 0.5 * t351)));
+    let t36_f = fma(t68, t326, fma(t48, t330, fma(-0.5, t336, 0.5 * t335)));
+    let t37_f = fma(t90, t298, fma(t48, t302, fma(-0.5, t308, 0.5 * t307)));
+    let t38_f = fma(t115, t262, fma(t113, t140 + t188, fma(t112, t267, t111 * t266)));
+    let t39_f = fma(0.5, t281, fma(0.5, t280, fma(-t114, t263, t38_f)));
+    let t40_f = fma(-t69, t326, fma(t67, t328, fma(t48, t329, 0.5 * t334)));
+    let t41_f = fma(0.5, t344, fma(-0.5, t342, fma(0.5, t341, t40_f)));
+    let t42_f = fma(
+        t63,
+        t348,
+        fma(t69, t340, fma(t67, fma(t63, t325, t328), t347 + t356)),
+    );
+    let t43_f = fma(t63, t323, fma(t69, t313, fma(t67, t312, t322 + t357)));
+    let t44_f = fma(t85, t323, fma(t91, t313, fma(t89, t312, t322 + t357)));
+    let t45_f = fma(-0.5, t287, fma(0.5, t282, fma(0.5, t281, 0.5 * t280)));
+    let t46_f = fma(t69, t277, fma(t68, t276, fma(t67, t275, t294 + t358)));
+    let t47_f = fma(t91, t277, fma(t90, t276, fma(t89, t275, t294 + t358)));
+    let t48_f = fma(t163, t180, fma(t160, t185, fma(t159, t184, t158 * t183)));
+    let t49_f = fma(0.5, t215, fma(0.5, t214, fma(-t162, t181, t48_f)));
+    let t50_f = fma(-0.5, t224, fma(0.5, t223, fma(0.5, t216, t49_f)));
+    let t51_f = fma(0.5, t241, fma(-0.5, t236, fma(0.5, t235, t50_f)));
+    let t52_f = fma(-0.5, t231, fma(t160, t179, fma(-t158, t181, p.m6 * t162)));
+    let t53_f = fma(t69, t213, fma(t68, t212, fma(t67, t211, t257 + t359)));
+    let t54_f = fma(t91, t213, fma(t90, t212, fma(t89, t211, t257 + t359)));
+    let t55_f = fma(t149, t181, fma(t31, t187, fma(t29, t186, t26 * t184)));
+    let t56_f = fma(t150, t179, fma(t31, t188, fma(t29, t187, t26 * t185)));
+    let t57_f = fma(0.5, t223, fma(0.5, t216, fma(0.5, t215, 0.5 * t214)));
+    let t58_f = fma(0.5, t236, fma(-0.5, t235, fma(-0.5, t224, t57_f)));
+    let t59_f = fma(
+        t114,
+        t211,
         fma(
-            t54,
-            fma(p.i6yz, t55, fma(p.i6yy, t54, p.i6xy * t45)),
-            t45 * fma(p.i6xz, t55, fma(p.i6xy, t54, p.i6xx * t45)),
+            t113,
+            fma(-t149, t180, t56_f),
+            fma(t112, fma(-t151, t179, t55_f), t111 * t210),
         ),
     );
-    let t279 = p.m6 * t264;
-    let t280 = p.m6 * t265;
-    let t281 = p.m6 * t266;
-    let t282 = p.m6 * fma(t266, t266, fma(t265, t265, t264 * t264));
-    let t283 = fma(-t264, t279, t273) + t282;
-    let t284 = fma(-t265, t279, t274);
-    let t285 = fma(-t266, t279, t275);
-    let t286 = fma(-t265, t280, t276 + t282);
-    let t287 = fma(-t266, t280, t277);
-    let t288 = fma(-t266, t281, t278 + t282);
-    let t289 = fma(-t254, t265, fma(t253, t266, t255));
-    let t290 = fma(-t252, t266, fma(t254, t264, t256));
-    let t291 = fma(-t253, t264, fma(t252, t265, t257));
-    let t292 = t253 * t275;
-    let t293 = t254 * t274;
-    let t294 = t252 * t277;
-    let t295 = p.m6 * t289;
-    let t296 = p.m6 * t290;
-    let t297 = p.m6 * t291;
-    let t298 = p.m6 * fma(t266, t291, fma(t265, t290, t264 * t289));
-    let t299 = fma(-2.0 * t264, t295, fma(2.0, t298, fma(-2.0, t293, 2.0 * t292)));
-    let t0_f = fma(-t254, t276, fma(t253, t277, fma(-t252, t275, t254 * t273)));
-    let t300 = fma(-t264, t296, fma(-t265, t295, t0_f));
-    let t1_f = fma(-t254, t277, fma(t253, t278, fma(-t253, t273, t252 * t274)));
-    let t301 = fma(-t264, t297, fma(-t266, t295, t1_f));
-    let t302 = fma(-2.0 * t265, t296, fma(2.0, t298, fma(-2.0, t294, 2.0 * t293)));
-    let t2_f = fma(-t252, t278, fma(t254, t275, fma(-t253, t274, t252 * t276)));
-    let t303 = fma(-t265, t297, fma(-t266, t296, t2_f));
-    let t304 = fma(-2.0 * t266, t297, fma(2.0, t298, fma(-2.0, t292, 2.0 * t294)));
-    let t3_f = fma(t257, t280, fma(t254, t285, fma(t253, t284, t252 * t283)));
-    let t305 = fma(-t256, t281, t3_f);
-    let t4_f = fma(t255, t281, fma(t254, t287, fma(t253, t286, t252 * t284)));
-    let t306 = fma(-t257, t279, t4_f);
-    let t5_f = fma(t256, t279, fma(t254, t288, fma(t253, t287, t252 * t285)));
-    let t307 = fma(-t255, t280, t5_f);
-    let t308 = fma(t253, t281, fma(-t254, t280, p.m6 * t255));
-    let t309 = fma(t254, t279, fma(-t252, t281, p.m6 * t256));
-    let t310 = fma(t252, t280, fma(-t253, t279, p.m6 * t257));
-    let t6_f = fma(t251, t280, fma(t45, t285, fma(t42, t284, t39 * t283)));
-    let t311 = fma(-t250, t281, t6_f);
-    let t7_f = fma(t249, t281, fma(t45, t287, fma(t42, t286, t39 * t284)));
-    let t312 = fma(-t251, t279, t7_f);
-    let t8_f = fma(t250, t279, fma(t45, t288, fma(t42, t287, t39 * t285)));
-    let t313 = fma(-t249, t280, t8_f);
-    let t314 = fma(t42, t281, fma(-t45, t280, p.m6 * t249));
-    let t315 = fma(t45, t279, fma(-t39, t281, p.m6 * t250));
-    let t316 = fma(t39, t280, fma(-t42, t279, p.m6 * t251));
-    let t317 = t39 * t299;
-    let t318 = t42 * t300;
-    let t319 = t45 * t301;
-    let t320 = t39 * t300;
-    let t321 = t42 * t302;
-    let t322 = t45 * t303;
-    let t323 = t39 * t301;
-    let t324 = t42 * t303;
-    let t325 = t45 * t304;
-    let t326 = t251 * t296;
-    let t327 = t250 * t297;
-    let t328 = t249 * t297;
-    let t329 = t251 * t295;
-    let t330 = t250 * t295;
-    let t331 = t249 * t296;
-    let t332 = t45 * t296;
-    let t333 = t42 * t297;
-    let t334 = t39 * t297;
-    let t335 = t45 * t295;
-    let t336 = t42 * t295;
-    let t337 = t39 * t296;
-    let t338 = t42 * t307;
-    let t339 = t45 * t306;
-    let t340 = t45 * t305;
-    let t341 = t39 * t307;
-    let t342 = t39 * t306;
-    let t343 = t42 * t305;
-    let t344 = t250 * t310;
-    let t345 = t251 * t309;
-    let t346 = t251 * t308;
-    let t347 = t249 * t310;
-    let t348 = t249 * t309;
-    let t349 = t250 * t308;
-    let t350 = t42 * t310;
-    let t351 = t45 * t309;
-    let t352 = t45 * t308;
-    let t353 = t39 * t310;
-    let t354 = t39 * t309;
-    let t355 = t42 * t308;
-    let t9_f = fma(t263, t280, fma(t260, t285, fma(t259, t284, t258 * t283)));
-    let t10_f = fma(0.5, t318, fma(0.5, t317, fma(-t262, t281, t9_f)));
-    let t11_f = fma(-0.5, t327, fma(0.5, t326, fma(0.5, t319, t10_f)));
-    let t12_f = fma(0.5, t344, fma(-0.5, t339, fma(0.5, t338, t11_f)));
-    let t356 = fma(-0.5, t345, t12_f);
-    let t13_f = fma(t261, t281, fma(t260, t287, fma(t259, t286, t258 * t284)));
-    let t14_f = fma(0.5, t321, fma(0.5, t320, fma(-t263, t279, t13_f)));
-    let t15_f = fma(-0.5, t329, fma(0.5, t328, fma(0.5, t322, t14_f)));
-    let t16_f = fma(0.5, t346, fma(-0.5, t341, fma(0.5, t340, t15_f)));
-    let t357 = fma(-0.5, t347, t16_f);
-    let t17_f = fma(t262, t279, fma(t260, t288, fma(t259, t287, t258 * t285)));
-    let t18_f = fma(0.5, t324, fma(0.5, t323, fma(-t261, t280, t17_f)));
-    let t19_f = fma(-0.5, t331, fma(0.5, t330, fma(0.5, t325, t18_f)));
-    let t20_f = fma(0.5, t348, fma(-0.5, t343, fma(0.5, t342, t19_f)));
-    let t358 = fma(-0.5, t349, t20_f);
-    let t21_f = fma(-0.5, t332, fma(t259, t281, fma(-t260, t280, p.m6 * t261)));
-    let t359 = fma(-0.5, t351, fma(0.5, t350, fma(0.5, t333, t21_f)));
-    let t22_f = fma(-0.5, t334, fma(t260, t279, fma(-t258, t281, p.m6 * t262)));
-    let t360 = fma(-0.5, t353, fma(0.5, t352, fma(0.5, t335, t22_f)));
-    let t23_f = fma(-0.5, t336, fma(t258, t280, fma(-t259, t279, p.m6 * t263)));
-    let t361 = fma(-0.5, t355, fma(0.5, t354, fma(0.5, t337, t23_f)));
-    let t24_f = fma(0.5, t326, fma(0.5, t319, fma(0.5, t318, 0.5 * t317)));
-    let t25_f = fma(0.5, t339, fma(-0.5, t338, fma(-0.5, t327, t24_f)));
-    let t362 = fma(0.5, t345, fma(-0.5, t344, t25_f));
-    let t26_f = fma(0.5, t328, fma(0.5, t322, fma(0.5, t321, 0.5 * t320)));
-    let t27_f = fma(0.5, t341, fma(-0.5, t340, fma(-0.5, t329, t26_f)));
-    let t363 = fma(0.5, t347, fma(-0.5, t346, t27_f));
-    let t28_f = fma(0.5, t330, fma(0.5, t325, fma(0.5, t324, 0.5 * t323)));
-    let t29_f = fma(0.5, t343, fma(-0.5, t342, fma(-0.5, t331, t28_f)));
-    let t364 = fma(0.5, t349, fma(-0.5, t348, t29_f));
-    let t365 = fma(0.5, t351, fma(-0.5, t350, fma(-0.5, t332, 0.5 * t333)));
-    let t366 = fma(0.5, t353, fma(-0.5, t352, fma(-0.5, t334, 0.5 * t335)));
-    let t367 = fma(0.5, t355, fma(-0.5, t354, fma(-0.5, t336, 0.5 * t337)));
-    let t368 = p.m5 + p.m6;
-    let t369 = t229 + t279;
-    let t370 = t230 + t280;
-    let t371 = t231 + t281;
-    let t372 = t233 + t283;
-    let t373 = t234 + t284;
-    let t374 = t235 + t285;
-    let t375 = t236 + t286;
-    let t376 = t237 + t287;
-    let t377 = t238 + t288;
-    let t378 = t245 + t295;
-    let t379 = t246 + t296;
-    let t380 = t247 + t297;
-    let t381 = fma(-2.0 * t214, t245, fma(2.0, t248, fma(-2.0, t243, 2.0 * t242)))
-        + t299;
-    let t30_f = fma(-t204, t226, fma(t203, t227, fma(-t202, t225, t204 * t223)));
-    let t382 = fma(-t214, t246, fma(-t215, t245, t30_f)) + t300;
-    let t31_f = fma(-t204, t227, fma(t203, t228, fma(-t203, t223, t202 * t224)));
-    let t383 = fma(-t214, t247, fma(-t216, t245, t31_f)) + t301;
-    let t384 = fma(-2.0 * t215, t246, fma(2.0, t248, fma(-2.0, t244, 2.0 * t243)))
-        + t302;
-    let t32_f = fma(-t202, t228, fma(t204, t225, fma(-t203, t224, t202 * t226)));
-    let t385 = fma(-t215, t247, fma(-t216, t246, t32_f)) + t303;
-    let t386 = fma(-2.0 * t216, t247, fma(2.0, t248, fma(-2.0, t242, 2.0 * t244)))
-        + t304;
-    let t33_f = fma(t207, t230, fma(t204, t235, fma(t203, t234, t202 * t233)));
-    let t387 = fma(-t206, t231, t33_f) + t305;
-    let t34_f = fma(t205, t231, fma(t204, t237, fma(t203, t236, t202 * t234)));
-    let t388 = fma(-t207, t229, t34_f) + t306;
-    let t35_f = fma(t206, t229, fma(t204, t238, fma(t203, t237, t202 * t235)));
-    let t389 = fma(-t205, t230, t35_f) + t307;
-    let t390 = fma(t203, t231, fma(-t204, t230, p.m5 * t205)) + t308;
-    let t391 = fma(t204, t229, fma(-t202, t231, p.m5 * t206)) + t309;
-    let t392 = fma(t202, t230, fma(-t203, t229, p.m5 * t207)) + t310;
-    let t36_f = fma(t200, t369, fma(t37, t377, fma(t34, t376, t31 * t374)));
-    let t393 = fma(-t199, t370, t36_f);
-    let t394 = fma(t34, t371, fma(-t37, t370, t199 * t368));
-    let t395 = fma(t37, t369, fma(-t31, t371, t200 * t368));
-    let t396 = fma(t31, t370, fma(-t34, t369, t201 * t368));
-    let t397 = t31 * t381;
-    let t398 = t34 * t382;
-    let t399 = t37 * t383;
-    let t400 = t31 * t382;
-    let t401 = t34 * t384;
-    let t402 = t37 * t385;
-    let t403 = t31 * t383;
-    let t404 = t34 * t385;
-    let t405 = t37 * t386;
-    let t406 = t201 * t379;
-    let t407 = t200 * t380;
-    let t408 = t199 * t380;
-    let t409 = t201 * t378;
-    let t410 = t200 * t378;
-    let t411 = t199 * t379;
-    let t412 = t37 * t379;
-    let t413 = t34 * t380;
-    let t414 = t31 * t380;
-    let t415 = t37 * t378;
-    let t416 = t34 * t378;
-    let t417 = t31 * t379;
-    let t418 = t34 * t389;
-    let t419 = t37 * t388;
-    let t420 = t37 * t387;
-    let t421 = t31 * t389;
-    let t422 = t31 * t388;
-    let t423 = t34 * t387;
-    let t424 = t200 * t392;
-    let t425 = t201 * t391;
-    let t426 = t201 * t390;
-    let t427 = t199 * t392;
-    let t428 = t199 * t391;
-    let t429 = t200 * t390;
-    let t430 = t34 * t392;
-    let t431 = t37 * t391;
-    let t432 = t37 * t390;
-    let t433 = t31 * t392;
-    let t434 = t31 * t391;
-    let t435 = t34 * t390;
-    let t37_f = fma(-0.5, t412, fma(t209, t371, fma(-t210, t370, t211 * t368)));
-    let t436 = fma(-0.5, t431, fma(0.5, t430, fma(0.5, t413, t37_f)));
-    let t38_f = fma(-0.5, t414, fma(t210, t369, fma(-t208, t371, t212 * t368)));
-    let t437 = fma(-0.5, t433, fma(0.5, t432, fma(0.5, t415, t38_f)));
-    let t39_f = fma(-0.5, t416, fma(t208, t370, fma(-t209, t369, t213 * t368)));
-    let t438 = fma(-0.5, t435, fma(0.5, t434, fma(0.5, t417, t39_f)));
-    let t439 = fma(0.5, t431, fma(-0.5, t430, fma(-0.5, t412, 0.5 * t413)));
-    let t440 = fma(0.5, t433, fma(-0.5, t432, fma(-0.5, t414, 0.5 * t415)));
-    let t441 = fma(0.5, t435, fma(-0.5, t434, fma(-0.5, t416, 0.5 * t417)));
-    let t442 = p.m4 + t368;
-    let t443 = t179 + t369;
-    let t444 = t180 + t370;
-    let t445 = t181 + t371;
-    let t446 = t183 + t372;
-    let t447 = t184 + t373;
-    let t448 = t185 + t374;
-    let t449 = t186 + t375;
-    let t450 = t187 + t376;
-    let t451 = t188 + t377;
-    let t452 = t195 + t378;
-    let t453 = t196 + t379;
-    let t454 = t197 + t380;
-    let t455 = fma(-2.0 * t165, t195, fma(2.0, t198, fma(-2.0, t193, 2.0 * t192)))
-        + t381;
-    let t40_f = fma(-dq1, t176, fma(t157, t177, fma(-t156, t175, dq1 * t173)));
-    let t456 = fma(-t165, t196, fma(-t166, t195, t40_f)) + t382;
-    let t41_f = fma(-dq1, t177, fma(t157, t178, fma(-t157, t173, t156 * t174)));
-    let t457 = fma(-t165, t197, fma(-t167, t195, t41_f)) + t383;
-    let t458 = fma(-2.0 * t166, t196, fma(2.0, t198, fma(-2.0, t194, 2.0 * t193)))
-        + t384;
-    let t42_f = fma(-t156, t178, fma(dq1, t175, fma(-t157, t174, t156 * t176)));
-    let t459 = fma(-t166, t197, fma(-t167, t196, t42_f)) + t385;
-    let t43_f = fma(t160, t180, fma(dq1, t185, fma(t157, t184, t156 * t183)));
-    let t460 = fma(-t159, t181, t43_f) + t387;
-    let t44_f = fma(t158, t181, fma(dq1, t187, fma(t157, t186, t156 * t184)));
-    let t461 = fma(-t160, t179, t44_f) + t388;
-    let t45_f = fma(t159, t179, fma(dq1, t188, fma(t157, t187, t156 * t185)));
-    let t462 = fma(-t158, t180, t45_f) + t389;
-    let t463 = fma(t157, t181, fma(-dq1, t180, p.m4 * t158)) + t390;
-    let t464 = fma(dq1, t179, fma(-t156, t181, p.m4 * t159)) + t391;
-    let t465 = fma(t156, t180, fma(-t157, t179, p.m4 * t160)) + t392;
-    let t466 = fma(-t153, t444, fma(t154, t443, fma(t11, t450, t12 * t448)));
-    let t467 = fma(t11, t445, t153 * t442);
-    let t468 = fma(-t12, t445, t154 * t442);
-    let t469 = fma(t12, t444, fma(-t11, t443, t155 * t442));
-    let t470 = t12 * t455;
-    let t471 = t11 * t456;
-    let t472 = t12 * t456;
-    let t473 = t11 * t458;
-    let t474 = t12 * t457;
-    let t475 = t11 * t459;
-    let t476 = t155 * t453;
-    let t477 = t154 * t454;
-    let t478 = t153 * t454;
-    let t479 = t155 * t452;
-    let t480 = t154 * t452;
-    let t481 = t153 * t453;
-    let t482 = t11 * t454;
-    let t483 = t12 * t454;
-    let t484 = t11 * t452;
-    let t485 = t12 * t453;
-    let t486 = t11 * t462;
-    let t487 = t12 * t462;
-    let t488 = t12 * t461;
-    let t489 = t11 * t460;
-    let t490 = t154 * t465;
-    let t491 = t155 * t464;
-    let t492 = t155 * t463;
-    let t493 = t153 * t465;
-    let t494 = t153 * t464;
-    let t495 = t154 * t463;
-    let t496 = t11 * t465;
-    let t497 = t12 * t465;
-    let t498 = t12 * t464;
-    let t499 = t11 * t463;
-    let t46_f = fma(0.5, t482, fma(t68, t445, fma(-t161, t444, t162 * t442)));
-    let t500 = fma(0.5, t496, t46_f);
-    let t47_f = fma(-0.5, t483, fma(t161, t443, fma(-t67, t445, t163 * t442)));
-    let t501 = fma(-0.5, t497, t47_f);
-    let t502 = fma(-0.5, t496, 0.5 * t482);
-    let t503 = fma(-0.5, t483, 0.5 * t497);
-    let t504 = fma(0.5, t499, fma(-0.5, t498, fma(-0.5, t484, 0.5 * t485)));
-    let t505 = p.m3 + t442;
-    let t506 = t133 + t443;
-    let t507 = t134 + t444;
-    let t508 = t135 + t445;
-    let t509 = t137 + t446;
-    let t510 = t138 + t447;
-    let t511 = t139 + t448;
-    let t512 = t140 + t449;
-    let t513 = t141 + t450;
-    let t514 = t142 + t451;
-    let t515 = t149 + t452;
-    let t516 = t150 + t453;
-    let t517 = t151 + t454;
-    let t518 = fma(-2.0 * t119, t149, fma(2.0, t152, fma(-2.0, t147, 2.0 * t146)))
-        + t455;
-    let t48_f = fma(-dq1, t130, fma(t111, t131, fma(-t110, t129, dq1 * t127)));
-    let t519 = fma(-t119, t150, fma(-t120, t149, t48_f)) + t456;
-    let t49_f = fma(-dq1, t131, fma(t111, t132, fma(-t111, t127, t110 * t128)));
-    let t520 = fma(-t119, t151, fma(-t121, t149, t49_f)) + t457;
-    let t521 = fma(-2.0 * t120, t150, fma(2.0, t152, fma(-2.0, t148, 2.0 * t147)))
-        + t458;
-    let t50_f = fma(-t110, t132, fma(dq1, t129, fma(-t111, t128, t110 * t130)));
-    let t522 = fma(-t120, t151, fma(-t121, t150, t50_f)) + t459;
-    let t51_f = fma(t114, t134, fma(dq1, t139, fma(t111, t138, t110 * t137)));
-    let t523 = fma(-t113, t135, t51_f) + t460;
-    let t52_f = fma(t112, t135, fma(dq1, t141, fma(t111, t140, t110 * t138)));
-    let t524 = fma(-t114, t133, t52_f) + t461;
-    let t53_f = fma(t113, t133, fma(dq1, t142, fma(t111, t141, t110 * t139)));
-    let t525 = fma(-t112, t134, t53_f) + t462;
-    let t526 = fma(t111, t135, fma(-dq1, t134, p.m3 * t112)) + t463;
-    let t527 = fma(dq1, t133, fma(-t110, t135, p.m3 * t113)) + t464;
-    let t528 = fma(t110, t134, fma(-t111, t133, p.m3 * t114)) + t465;
-    let t529 = fma(-t107, t507, fma(t108, t506, fma(t11, t513, t12 * t511)));
-    let t530 = fma(t11, t508, t107 * t505);
-    let t531 = fma(-t12, t508, t108 * t505);
-    let t532 = fma(t12, t507, fma(-t11, t506, t109 * t505));
-    let t533 = t12 * t518;
-    let t534 = t11 * t519;
-    let t535 = t12 * t519;
-    let t536 = t11 * t521;
-    let t537 = t12 * t520;
-    let t538 = t11 * t522;
-    let t539 = t109 * t516;
-    let t540 = t108 * t517;
-    let t541 = t107 * t517;
-    let t542 = t109 * t515;
-    let t543 = t108 * t515;
-    let t544 = t107 * t516;
-    let t545 = t11 * t517;
-    let t546 = t12 * t517;
-    let t547 = t11 * t525;
-    let t548 = t12 * t525;
-    let t549 = t12 * t524;
-    let t550 = t11 * t523;
-    let t551 = t108 * t528;
-    let t552 = t109 * t527;
-    let t553 = t109 * t526;
-    let t554 = t107 * t528;
-    let t555 = t107 * t527;
-    let t556 = t108 * t526;
-    let t557 = t11 * t528;
-    let t558 = t12 * t528;
-    let t559 = fma(-0.5, t557, 0.5 * t545);
-    let t560 = fma(-0.5, t546, 0.5 * t558);
-    let t561 = p.m2 + t505;
-    let t562 = t87 + t506;
-    let t563 = t88 + t507;
-    let t564 = t89 + t508;
-    let t565 = t92 + t510;
-    let t566 = t93 + t511;
-    let t567 = t95 + t513;
-    let t568 = t105 + t517;
-    let t54_f = fma(-dq1, t84, fma(t64, t85, fma(-t63, t83, dq1 * t81)));
-    let t569 = fma(-t73, t104, fma(-t74, t103, t54_f)) + t519;
-    let t55_f = fma(t66, t87, fma(dq1, t96, fma(t64, t95, t63 * t93)));
-    let t570 = fma(-t65, t88, t55_f) + t525;
-    let t571 = fma(-t64, t87, t63 * t88) + t528;
-    let t56_f = fma(-dq1, t85, fma(t64, t86, fma(-t64, t81, t63 * t82)));
-    let t572 = t12 * (fma(-t73, t105, fma(-t75, t103, t56_f)) + t520);
-    let t57_f = fma(-t63, t86, fma(dq1, t83, fma(-t64, t82, t63 * t84)));
-    let t573 = t11 * (fma(-t74, t105, fma(-t75, t104, t57_f)) + t522);
-    let t574 = t62 * (t103 + t515);
-    let t575 = t61 * (t104 + t516);
-    let t576 = t12 * (fma(t65, t89, fma(dq1, t95, fma(t64, t94, t63 * t92))) + t524);
-    let t577 = t11 * (fma(-t66, t89, fma(dq1, t93, fma(t64, t92, t63 * t91))) + t523);
-    let t578 = t61 * (fma(dq1, t87, fma(-t63, t89, p.m2 * t66)) + t527);
-    let t579 = t62 * (fma(t64, t89, fma(-dq1, t88, p.m2 * t65)) + t526);
-    let t58_f = fma(t164, t444, fma(t161, t448, fma(t68, t447, t67 * t446)));
-    let t59_f = fma(0.5, t471, fma(0.5, t470, fma(-t163, t445, t58_f)));
-    let t60_f = fma(0.5, t486, fma(-0.5, t477, fma(0.5, t476, t59_f)));
-    let t580 = t12 * fma(-0.5, t491, fma(0.5, t490, t60_f));
-    let t61_f = fma(t162, t445, fma(t161, t450, fma(t68, t449, t67 * t447)));
-    let t62_f = fma(0.5, t473, fma(0.5, t472, fma(-t164, t443, t61_f)));
-    let t63_f = fma(-0.5, t487, fma(-0.5, t479, fma(0.5, t478, t62_f)));
-    let t581 = t11 * fma(-0.5, t493, fma(0.5, t492, t63_f));
-    let t64_f = fma(t213, t370, fma(t210, t374, fma(t209, t373, t208 * t372)));
-    let t65_f = fma(0.5, t398, fma(0.5, t397, fma(-t212, t371, t64_f)));
-    let t66_f = fma(-0.5, t407, fma(0.5, t406, fma(0.5, t399, t65_f)));
-    let t67_f = fma(0.5, t424, fma(-0.5, t419, fma(0.5, t418, t66_f)));
-    let t582 = t12 * fma(-0.5, t425, t67_f);
-    let t68_f = fma(t211, t371, fma(t210, t376, fma(t209, t375, t208 * t373)));
-    let t69_f = fma(0.5, t401, fma(0.5, t400, fma(-t213, t369, t68_f)));
-    let t70_f = fma(-0.5, t409, fma(0.5, t408, fma(0.5, t402, t69_f)));
-    let t71_f = fma(0.5, t426, fma(-0.5, t421, fma(0.5, t420, t70_f)));
-    let t583 = t11 * fma(-0.5, t427, t71_f);
-    let t584 = t12 * t356;
-    let t585 = t11 * t357;
-    let t586 = t67 * fma(-t108, t508, fma(t109, t507, fma(t11, t510, t12 * t509)));
-    let t587 = t68 * fma(-t109, t506, fma(t107, t508, fma(t11, t512, t12 * t510)));
-    let t72_f = fma(-0.5, t540, fma(0.5, t539, fma(0.5, t534, 0.5 * t533)));
-    let t588 = t12 * fma(0.5, t552, fma(-0.5, t551, fma(-0.5, t547, t72_f)));
-    let t73_f = fma(-0.5, t542, fma(0.5, t541, fma(0.5, t536, 0.5 * t535)));
-    let t589 = t11 * fma(0.5, t554, fma(-0.5, t553, fma(0.5, t548, t73_f)));
-    let t590 = t67 * fma(-t154, t445, fma(t155, t444, fma(t11, t447, t12 * t446)));
-    let t591 = t68 * fma(-t155, t443, fma(t153, t445, fma(t11, t449, t12 * t447)));
-    let t74_f = fma(-0.5, t477, fma(0.5, t476, fma(0.5, t471, 0.5 * t470)));
-    let t592 = t12 * fma(0.5, t491, fma(-0.5, t490, fma(-0.5, t486, t74_f)));
-    let t75_f = fma(-0.5, t479, fma(0.5, t478, fma(0.5, t473, 0.5 * t472)));
-    let t593 = t11 * fma(0.5, t493, fma(-0.5, t492, fma(0.5, t487, t75_f)));
-    let t76_f = fma(t201, t370, fma(t37, t374, fma(t34, t373, t31 * t372)));
-    let t594 = t67 * fma(-t200, t371, t76_f);
-    let t77_f = fma(t199, t371, fma(t37, t376, fma(t34, t375, t31 * t373)));
-    let t595 = t68 * fma(-t201, t369, t77_f);
-    let t78_f = fma(0.5, t406, fma(0.5, t399, fma(0.5, t398, 0.5 * t397)));
-    let t79_f = fma(0.5, t419, fma(-0.5, t418, fma(-0.5, t407, t78_f)));
-    let t596 = t12 * fma(0.5, t425, fma(-0.5, t424, t79_f));
-    let t80_f = fma(0.5, t408, fma(0.5, t402, fma(0.5, t401, 0.5 * t400)));
-    let t81_f = fma(0.5, t421, fma(-0.5, t420, fma(-0.5, t409, t80_f)));
-    let t597 = t11 * fma(0.5, t427, fma(-0.5, t426, t81_f));
-    let t598 = t67 * t311;
-    let t599 = t68 * t312;
-    let t600 = t12 * t362;
-    let t601 = t11 * t363;
-    let t82_f = fma(t71, t562, fma(t69, t96 + t514, fma(t68, t567, t67 * t566)));
-    let t83_f = fma(0.5, t573, fma(0.5, t572, fma(-t70, t563, t82_f)));
-    let t84_f = fma(0.5, t576, fma(-0.5, t575, fma(0.5, t574, t83_f)));
-    let t85_f = fma(t117, t506, fma(t115, t514, fma(t68, t513, t67 * t511)));
-    let t86_f = fma(0.5, t538, fma(0.5, t537, fma(-t116, t507, t85_f)));
-    let t87_f = fma(0.5, t549, fma(-0.5, t544, fma(0.5, t543, t86_f)));
-    let t88_f = fma(t163, t443, fma(t161, t451, fma(t68, t450, t67 * t448)));
-    let t89_f = fma(0.5, t475, fma(0.5, t474, fma(-t162, t444, t88_f)));
-    let t90_f = fma(0.5, t488, fma(-0.5, t481, fma(0.5, t480, t89_f)));
-    let t91_f = fma(t212, t369, fma(t210, t377, fma(t209, t376, t208 * t374)));
-    let t92_f = fma(0.5, t404, fma(0.5, t403, fma(-t211, t370, t91_f)));
-    let t93_f = fma(-0.5, t411, fma(0.5, t410, fma(0.5, t405, t92_f)));
-    let t94_f = fma(0.5, t428, fma(-0.5, t423, fma(0.5, t422, t93_f)));
-    let t95_f = fma(-0.5, t575, fma(0.5, t574, fma(0.5, t573, 0.5 * t572)));
-    let t96_f = fma(-0.5, t578, fma(0.5, t577, fma(-0.5, t576, t95_f)));
-    let t97_f = fma(
-        -0.5 * t11,
-        t570,
-        fma(
-            -0.5 * t62,
-            t568,
-            fma(
-                0.5 * t11,
-                t569,
-                0.5 * t12
-                    * (fma(-2.0 * t73, t103, fma(2.0, t106, fma(-2.0, t101, 2.0 * t100)))
-                        + t518),
-            ),
-        ),
+    let t60_f = fma(
+        t21,
+        fma(0.5, t242, fma(-0.5, t241, t58_f)),
+        fma(t116, t213, fma(t115, t212, t59_f)),
     );
-    let t98_f = fma(
-        0.5 * t12,
-        t570,
-        fma(
-            0.5 * t61,
-            t568,
-            fma(
-                0.5 * t11,
-                fma(-2.0 * t74, t104, fma(2.0, t106, fma(-2.0, t102, 2.0 * t101)))
-                    + t521,
-                0.5 * t12 * t569,
-            ),
-        ),
-    );
-    let t99_f = fma(
-        t70,
-        fma(t11, t564, t61 * t561),
-        fma(
-            t69,
-            fma(-t61, t563, fma(t62, t562, fma(t11, t567, t12 * t566))),
-            fma(
-                t68,
-                fma(t61, t564, fma(t11, t94 + t512, t12 * t565)),
-                t67 * fma(-t62, t564, fma(t11, t565, t12 * (t91 + t509))),
-            ),
-        ),
-    );
-    let t100_f = fma(
-        t12,
-        fma(-0.5 * t62, t571, t97_f),
-        fma(
-            t72,
-            fma(-t11, t562, t12 * t563),
-            fma(t71, fma(-t12, t564, t62 * t561), t99_f),
-        ),
-    );
-    let t101_f = fma(t118, t507, fma(t115, t511, fma(t68, t510, t67 * t509)));
-    let t102_f = fma(0.5, t534, fma(0.5, t533, fma(-t117, t508, t101_f)));
-    let t103_f = fma(0.5, t547, fma(-0.5, t540, fma(0.5, t539, t102_f)));
-    let t104_f = fma(t116, t508, fma(t115, t513, fma(t68, t512, t67 * t510)));
-    let t105_f = fma(0.5, t536, fma(0.5, t535, fma(-t118, t506, t104_f)));
-    let t106_f = fma(-0.5, t548, fma(-0.5, t542, fma(0.5, t541, t105_f)));
-    let t107_f = fma(0.5, t545, fma(t68, t508, fma(-t115, t507, t116 * t505)));
-    let t108_f = fma(-0.5, t546, fma(t115, t506, fma(-t67, t508, t117 * t505)));
-    let t109_f = fma(-0.5, t544, fma(0.5, t543, fma(0.5, t538, 0.5 * t537)));
-    let t110_f = fma(-0.5, t555, fma(0.5, t550, fma(-0.5, t549, t109_f)));
-    let t111_f = fma(t71, t531, fma(t70, t530, fma(t69, t529, t586 + t587)));
-    let t112_f = fma(
-        t117,
-        t531,
-        fma(t116, t530, fma(t115, t529, t586 + t587 + t588 + t589)),
-    );
-    let t113_f = fma(t108, t560, fma(t107, t559, fma(t118, t532, t112_f)));
-    let t114_f = fma(-0.5, t484, fma(t67, t444, fma(-t68, t443, t164 * t442)));
-    let t115_f = fma(-0.5, t481, fma(0.5, t480, fma(0.5, t475, 0.5 * t474)));
-    let t116_f = fma(-0.5, t494, fma(0.5, t489, fma(-0.5, t488, t115_f)));
-    let t117_f = fma(t71, t468, fma(t70, t467, fma(t69, t466, t590 + t591)));
-    let t118_f = fma(
-        t117,
-        t468,
-        fma(t116, t467, fma(t115, t466, t590 + t591 + t592 + t593)),
-    );
-    let t119_f = fma(t108, t503, fma(t107, t502, fma(t118, t469, t118_f)));
-    let t120_f = fma(
-        t163,
-        t468,
-        fma(t162, t467, fma(t161, t466, t590 + t591 + t592 + t593)),
-    );
-    let t121_f = fma(t154, t503, fma(t153, t502, fma(t164, t469, t120_f)));
-    let t122_f = fma(0.5, t410, fma(0.5, t405, fma(0.5, t404, 0.5 * t403)));
-    let t123_f = fma(0.5, t423, fma(-0.5, t422, fma(-0.5, t411, t122_f)));
-    let t124_f = fma(t71, t395, fma(t70, t394, fma(t69, t393, t594 + t595)));
-    let t125_f = fma(
-        t117,
-        t395,
-        fma(t116, t394, fma(t115, t393, t594 + t595 + t596 + t597)),
-    );
-    let t126_f = fma(t108, t440, fma(t107, t439, fma(t118, t396, t125_f)));
-    let t127_f = fma(
-        t163,
-        t395,
-        fma(t162, t394, fma(t161, t393, t594 + t595 + t596 + t597)),
-    );
-    let t128_f = fma(t154, t440, fma(t153, t439, fma(t164, t396, t127_f)));
-    let t129_f = fma(t199, t359, fma(t37, t358, fma(t34, t357, t31 * t356)));
-    let t130_f = fma(t71, t315, fma(t70, t314, fma(t69, t313, t598 + t599)));
-    let t131_f = fma(
-        t117,
-        t315,
-        fma(t116, t314, fma(t115, t313, t598 + t599 + t600 + t601)),
-    );
-    let t132_f = fma(t108, t366, fma(t107, t365, fma(t118, t316, t131_f)));
-    let t133_f = fma(
-        t163,
-        t315,
-        fma(t162, t314, fma(t161, t313, t598 + t599 + t600 + t601)),
-    );
-    let t134_f = fma(t154, t366, fma(t153, t365, fma(t164, t316, t133_f)));
-    let t135_f = fma(t211, t314, fma(t210, t313, fma(t209, t312, t208 * t311)));
-    let t136_f = fma(t31, t362, fma(t213, t316, fma(t212, t315, t135_f)));
-    let t137_f = fma(t199, t365, fma(t37, t364, fma(t34, t363, t136_f)));
     [
         [
             0.5
                 * fma(
                     2.0 * p.m1,
-                    fma(t60, dq1 * t59, t59 * (-dq1 * t60)),
-                    fma(-2.0 * t75, t105, fma(2.0, t106, fma(-2.0, t100, 2.0 * t102)))
-                        + (fma(
-                            -2.0 * t121,
-                            t151,
-                            fma(2.0, t152, fma(-2.0, t146, 2.0 * t148)),
-                        )
-                            + (fma(
-                                -2.0 * t167,
-                                t197,
-                                fma(2.0, t198, fma(-2.0, t192, 2.0 * t194)),
-                            ) + t386)),
+                    fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
+                    fma(-2.0 * t52, t61, fma(-2.0 * dq2, t54, 2.0 * t62))
+                        + (fma(-2.0 * t71, t83, fma(-2.0 * t64, t73, 2.0 * t84))
+                            + (fma(-2.0 * t93, t105, fma(-2.0 * t86, t95, 2.0 * t106))
+                                + t271)),
                 ),
-            fma(-0.5, t579, fma(0.5, t578, fma(-0.5, t577, t84_f))),
-            fma(-0.5, t556, fma(0.5, t555, fma(-0.5, t550, t87_f))),
-            fma(-0.5, t495, fma(0.5, t494, fma(-0.5, t489, t90_f))),
-            fma(-0.5, t429, t94_f),
-            t358,
+            fma(0.5, t355, fma(-0.5, t354, t35_f)),
+            fma(0.5, t346, fma(-0.5, t343, fma(-t67, t327, t36_f))),
+            fma(0.5, t319, fma(-0.5, t316, fma(-t89, t299, t37_f))),
+            fma(-0.5, t288, fma(0.5, t287, fma(0.5, t282, t39_f))),
+            t254,
         ],
         [
-            fma(0.5, t579, t96_f),
+            fma(-0.5, t355, fma(-0.5, t354, fma(0.5, t352, 0.5 * t351))),
             fma(
-                t62,
-                fma(-0.5 * t12, t568, 0.5 * t12 * t571),
+                t45,
+                fma(-0.5, t353, 0.5 * t350),
                 fma(
-                    t61,
-                    fma(-0.5 * t11, t571, 0.5 * t11 * t568),
-                    fma(t11, fma(0.5 * t61, t571, t98_f), t100_f),
-                ),
-            ),
-            fma(
-                t62,
-                fma(-0.5, t558, t108_f),
-                fma(
-                    t61,
-                    fma(0.5, t557, t107_f),
+                    t50,
+                    -t349,
                     fma(
-                        t11,
-                        fma(-0.5, t554, fma(0.5, t553, t106_f)),
-                        t12 * fma(-0.5, t552, fma(0.5, t551, t103_f)),
+                        t48,
+                        t56 + t329,
+                        fma(
+                            0.5 * t45,
+                            t353,
+                            fma(
+                                0.5 * t45,
+                                t350,
+                                0.5
+                                    * (fma(-2.0 * p.c2y, t60, fma(2.0, t62, 2.0 * dq1 * t53))
+                                        + t334),
+                            ),
+                        ),
                     ),
                 ),
             ),
-            fma(t62, t501, fma(t61, t500, t580 + t581)),
-            fma(t62, t437, fma(t61, t436, t582 + t583)),
-            fma(t62, t360, fma(t61, t359, t584 + t585)),
+            fma(t45, fma(t67, t325, fma(0.5, t339, 0.5 * t333)), fma(-0.5, t345, t41_f)),
+            fma(t45, t321, t320),
+            fma(t45, t292, t291),
+            fma(t45, t255, t253),
         ],
         [
-            fma(0.5, t556, t110_f),
-            fma(t62, t560, fma(t61, t559, fma(t72, t532, t111_f) + t588 + t589)),
+            fma(-0.5, t346, fma(-0.5, t343, fma(0.5, t336, 0.5 * t335))),
+            fma(t45, t348, fma(t50, t340, t347 + t356)),
+            fma(t16, fma(-0.5, t331, 0.5 * t337), t42_f),
             fma(
-                t109,
-                fma(
-                    0.5 * t11,
-                    t526,
-                    fma(-0.5 * t12, t527, fma(-0.5 * t11, t515, 0.5 * t12 * t516)),
-                ),
-                t113_f,
+                t16,
+                fma(t48, t299, fma(-0.5, t309, fma(-0.5, t303, t91 * t297))),
+                fma(t63, t321, t320),
             ),
-            fma(
-                t109,
-                fma(-0.5, t499, fma(0.5, t498, fma(0.5, t485, t114_f))),
-                fma(t108, t501, fma(t107, t500, t580 + t581)),
-            ),
-            fma(t109, t438, fma(t108, t437, fma(t107, t436, t582 + t583))),
-            fma(t109, t361, fma(t108, t360, fma(t107, t359, t584 + t585))),
+            fma(t16, t293, fma(t63, t292, t291)),
+            fma(t16, t256, fma(t63, t255, t253)),
         ],
         [
-            fma(0.5, t495, t116_f),
-            fma(t62, t503, fma(t61, t502, fma(t72, t469, t117_f) + t592 + t593)),
-            fma(t109, t504, t119_f),
-            fma(t155, t504, t121_f),
-            fma(t155, t438, fma(t154, t437, fma(t153, t436, t582 + t583))),
-            fma(t155, t361, fma(t154, t360, fma(t153, t359, t584 + t585))),
+            fma(-0.5, t319, fma(-0.5, t316, fma(0.5, t308, 0.5 * t307))),
+            fma(t45, t323, fma(t50, t313, t322 + t357)),
+            fma(t16, t324, t43_f),
+            fma(t22, t324, t44_f),
+            fma(t22, t293, fma(t85, t292, t291)),
+            fma(t22, t256, fma(t85, t255, t253)),
         ],
         [
-            fma(0.5, t429, fma(-0.5, t428, t123_f)),
-            fma(t62, t440, fma(t61, t439, fma(t72, t396, t124_f) + t596 + t597)),
-            fma(t109, t441, t126_f),
-            fma(t155, t441, t128_f),
+            fma(0.5, t288, t45_f),
+            fma(t45, t295, fma(t50, t277, fma(t49, t276, t294 + t358))),
+            fma(t16, t296, fma(t63, t295, t46_f)),
+            fma(t22, t296, fma(t85, t295, t47_f)),
             dq6
                 * fma(
-                    0.5 * t10,
-                    fma(-2.0 * t10, t58, t9 * t57),
-                    0.5 * t9 * fma(2.0 * t9, t58, t10 * t57),
+                    0.5 * t8,
+                    fma(-2.0 * t8, t44, t7 * t43),
+                    0.5 * t7 * fma(2.0 * t7, t44, t8 * t43),
                 ),
-            fma(t201, t361, fma(t200, t360, t129_f)),
+            fma(
+                t107,
+                fma(-0.5, t250, fma(0.5, t249, fma(0.5, t232, t52_f))),
+                fma(t24, t254, t21 * fma(-0.5, t242, t51_f)),
+            ),
         ],
         [
-            t364,
-            fma(t62, t366, fma(t61, t365, fma(t72, t316, t130_f) + t600 + t601)),
-            fma(t109, t367, t132_f),
-            fma(t155, t367, t134_f),
-            fma(t201, t367, fma(t200, t366, t137_f)),
+            t258,
+            fma(t45, t259, fma(t50, t213, fma(t49, t212, t257 + t359))),
+            fma(t16, t260, fma(t63, t259, t53_f)),
+            fma(t22, t260, fma(t85, t259, t54_f)),
+            fma(
+                t107,
+                fma(0.5, t250, fma(-0.5, t249, fma(-0.5, t231, 0.5 * t232))),
+                fma(t24, t258, t60_f),
+            ),
             0.0,
         ],
     ]
@@ -1677,7 +1163,7 @@ pub fn gravity(p: &Params, q: &[f64; DOF]) -> [f64; DOF] {
     let t24 = -p.m4 - p.m5 - p.m6;
     let t25 = p.m3 * p.c3x;
     let t26 = p.m5 * p.c5x;
-    let t27 = fma(t6, t17, t7 * t10);
+    let t27 = fma(t7, t10, t6 * t17);
     let t28 = t4
         * fma(
             p.g,
@@ -1722,7 +1208,7 @@ pub fn gravity(p: &Params, q: &[f64; DOF]) -> [f64; DOF] {
                 p.m6
                     * fma(
                         t1,
-                        fma(t3 * t5, fma(t6, t13, t7 * t18), t2 * t4 * t27),
+                        fma(t3 * t5, fma(t7, t18, t6 * t13), t2 * t4 * t27),
                         t0 * fma(t3 * t4, t27, t2 * t5 * t27),
                     ),
             ),
@@ -1740,7 +1226,6 @@ pub fn coriolis_times(
     dq: &[f64; DOF],
     v: &[f64; DOF],
 ) -> [f64; DOF] {
-    let q1 = q[0];
     let q2 = q[1];
     let q3 = q[2];
     let q4 = q[3];
@@ -1752,1450 +1237,941 @@ pub fn coriolis_times(
     let dq4 = dq[3];
     let dq5 = dq[4];
     let dq6 = dq[5];
-    let t0 = q1.sin();
-    let t1 = q2.cos();
-    let t2 = q2.sin();
-    let t3 = q3.cos();
-    let t4 = q3.sin();
-    let t5 = q4.cos();
-    let t6 = q4.sin();
-    let t7 = q5.cos();
-    let t8 = q5.sin();
-    let t9 = q6.cos();
-    let t10 = q6.sin();
-    let t11 = q1.cos();
-    let t12 = -t0;
-    let t13 = t0;
-    let t14 = t1 * t11;
-    let t15 = t2 * t11;
-    let t16 = t1 * t13;
-    let t17 = t2 * t13;
-    let t18 = -t2;
-    let t19 = t1;
-    let t20 = p.o1z + p.o2z;
-    let t21 = fma(-t4, t15, t3 * t14);
-    let t22 = fma(t3, t15, t4 * t14);
-    let t23 = p.o3x * t14;
-    let t24 = fma(-t4, t17, t3 * t16);
-    let t25 = fma(t3, t17, t4 * t16);
-    let t26 = p.o3x * t16;
-    let t27 = fma(-t4, t19, t3 * t18);
-    let t28 = fma(t3, t19, t4 * t18);
-    let t29 = fma(p.o3x, t18, t20);
-    let t30 = fma(-t6, t22, t5 * t21);
-    let t31 = fma(t5, t22, t6 * t21);
-    let t32 = fma(p.o4z, t22, fma(p.o4x, t21, t23));
-    let t33 = fma(-t6, t25, t5 * t24);
-    let t34 = fma(t5, t25, t6 * t24);
-    let t35 = fma(p.o4z, t25, fma(p.o4x, t24, t26));
-    let t36 = fma(-t6, t28, t5 * t27);
-    let t37 = fma(t5, t28, t6 * t27);
-    let t38 = fma(p.o4z, t28, fma(p.o4x, t27, t29));
-    let t39 = fma(t8, t12, t7 * t30);
-    let t40 = fma(-t8, t30, t7 * t12);
-    let t41 = fma(p.o5x, t30, t32);
-    let t42 = fma(t8, t11, t7 * t33);
-    let t43 = fma(-t8, t33, t7 * t11);
-    let t44 = fma(p.o5x, t33, t35);
-    let t45 = t7 * t36;
-    let t46 = -t8 * t36;
-    let t47 = fma(p.o5x, t36, t38);
-    let t48 = fma(t10, t31, t9 * t40);
-    let t49 = fma(-t10, t40, t9 * t31);
-    let t50 = fma(p.o6x, t39, t41);
-    let t51 = fma(t10, t34, t9 * t43);
-    let t52 = fma(-t10, t43, t9 * t34);
-    let t53 = fma(p.o6x, t42, t44);
-    let t54 = fma(t10, t37, t9 * t46);
-    let t55 = fma(-t10, t46, t9 * t37);
-    let t56 = fma(p.o6x, t45, t47);
-    let t57 = fma(p.m6, fma(-p.c6y, p.c6y, p.c6z * p.c6z), p.i6yy - p.i6zz);
-    let t58 = fma(-p.m6 * p.c6y, p.c6z, p.i6yz);
-    let t59 = fma(p.c1y, t12, p.c1x * t11);
-    let t60 = fma(p.c1y, t11, p.c1x * t13);
-    let t61 = -t11 * t20;
-    let t62 = t12 * t20;
-    let t63 = dq2 * t12;
-    let t64 = dq2 * t11;
-    let t65 = dq2 * t61;
-    let t66 = dq2 * t62;
-    let t67 = -dq1 * t11;
-    let t68 = dq1 * t12;
-    let t69 = fma(-t12, t64, t11 * t63);
-    let t70 = -dq1 * t62;
-    let t71 = dq1 * t61;
-    let t72 = fma(-t12, t66, fma(t11, t65, fma(-t61, t64, t62 * t63)));
-    let t73 = fma(p.c2z, t15, fma(p.c2y, t12, p.c2x * t14));
-    let t74 = fma(p.c2z, t17, fma(p.c2y, t11, p.c2x * t16));
-    let t75 = fma(p.c2z, t19, fma(p.c2x, t18, t20));
-    let t76 = fma(p.i2xz, t15, fma(p.i2xy, t12, p.i2xx * t14));
-    let t77 = fma(p.i2yz, t15, fma(p.i2yy, t12, p.i2xy * t14));
-    let t78 = fma(p.i2zz, t15, fma(p.i2yz, t12, p.i2xz * t14));
-    let t79 = fma(p.i2xz, t17, fma(p.i2xy, t11, p.i2xx * t16));
-    let t80 = fma(p.i2zz, t17, fma(p.i2yz, t11, p.i2xz * t16));
-    let t81 = fma(t15, t78, fma(t12, t77, t14 * t76));
-    let t82 = fma(t17, t78, fma(t11, t77, t16 * t76));
-    let t83 = fma(t19, t78, t18 * t76);
-    let t84 = fma(
-        t17,
-        t80,
-        fma(t11, fma(p.i2yz, t17, fma(p.i2yy, t11, p.i2xy * t16)), t16 * t79),
+    let t0 = q2.sin();
+    let t1 = q3.cos();
+    let t2 = q3.sin();
+    let t3 = q4.cos();
+    let t4 = q4.sin();
+    let t5 = q5.cos();
+    let t6 = q5.sin();
+    let t7 = q6.cos();
+    let t8 = q6.sin();
+    let t9 = q2.cos();
+    let t10 = t0;
+    let t11 = -t0;
+    let t12 = t1 * t9;
+    let t13 = t2 * t9;
+    let t14 = fma(-t2, t10, t12);
+    let t15 = fma(t1, t10, t13);
+    let t16 = p.o3x * t9;
+    let t17 = fma(t1, t11, -t13);
+    let t18 = fma(t2, t11, t12);
+    let t19 = fma(p.o3x, t11, p.o2z);
+    let t20 = fma(-t4, t15, t3 * t14);
+    let t21 = fma(t3, t15, t4 * t14);
+    let t22 = fma(p.o4z, t15, fma(p.o4x, t14, t16));
+    let t23 = fma(-t4, t18, t3 * t17);
+    let t24 = fma(t3, t18, t4 * t17);
+    let t25 = fma(p.o4z, t18, fma(p.o4x, t17, t19));
+    let t26 = t5 * t20;
+    let t27 = -t6 * t20;
+    let t28 = fma(p.o5x, t20, t22);
+    let t29 = t6;
+    let t30 = t5;
+    let t31 = t5 * t23;
+    let t32 = -t6 * t23;
+    let t33 = fma(p.o5x, t23, t25);
+    let t34 = fma(t8, t21, t7 * t27);
+    let t35 = fma(-t8, t27, t7 * t21);
+    let t36 = fma(p.o6x, t26, t28);
+    let t37 = t7 * t30;
+    let t38 = -t8 * t30;
+    let t39 = p.o6x * t29;
+    let t40 = fma(t8, t24, t7 * t32);
+    let t41 = fma(-t8, t32, t7 * t24);
+    let t42 = fma(p.o6x, t31, t33);
+    let t43 = fma(p.m6, fma(-p.c6y, p.c6y, p.c6z * p.c6z), p.i6yy - p.i6zz);
+    let t44 = fma(-p.m6 * p.c6y, p.c6z, p.i6yz);
+    let t45 = -p.o2z;
+    let t46 = dq2 * t45;
+    let t47 = t46;
+    let t48 = -dq1;
+    let t49 = dq1 * t45;
+    let t50 = t47 - t46;
+    let t51 = fma(p.c2z, t10, p.c2x * t9);
+    let t52 = fma(p.c2z, t9, fma(p.c2x, t11, p.o2z));
+    let t53 = fma(p.i2yz, t10, p.i2xy * t9);
+    let t54 = fma(
+        t9,
+        fma(p.i2zz, t10, p.i2xz * t9),
+        t11 * fma(p.i2xz, t10, p.i2xx * t9),
     );
-    let t85 = fma(t19, t80, t18 * t79);
-    let t86 = fma(
-        t19,
-        fma(p.i2zz, t19, p.i2xz * t18),
-        t18 * fma(p.i2xz, t19, p.i2xx * t18),
+    let t55 = p.m2 * t51;
+    let t56 = fma(-p.c2y, t55, t53);
+    let t57 = fma(-t52, t55, t54);
+    let t58 = dq1 * t51;
+    let t59 = -dq2 * t51;
+    let t60 = p.m2 * t58;
+    let t61 = p.m2 * t59;
+    let t62 = p.m2
+        * fma(t52, t59, fma(p.c2y, t58, t51 * fma(-dq1, p.c2y, fma(dq2, t52, t47))));
+    let t63 = -t19;
+    let t64 = dq2 + dq3;
+    let t65 = fma(dq3, t63, t47);
+    let t66 = dq3 * t16;
+    let t67 = fma(t16, t64, -t66);
+    let t68 = dq1 * t63;
+    let t69 = fma(-t63, t64, t65);
+    let t70 = fma(p.c3z, t15, fma(p.c3x, t14, t16));
+    let t71 = fma(p.c3z, t18, fma(p.c3x, t17, t19));
+    let t72 = fma(p.i3yz, t15, p.i3xy * t14);
+    let t73 = fma(
+        t18,
+        fma(p.i3zz, t15, p.i3xz * t14),
+        t17 * fma(p.i3xz, t15, p.i3xx * t14),
     );
-    let t87 = p.m2 * t73;
-    let t88 = p.m2 * t74;
-    let t89 = p.m2 * t75;
-    let t90 = p.m2 * fma(t75, t75, fma(t74, t74, t73 * t73));
-    let t91 = fma(-t73, t87, t81) + t90;
-    let t92 = fma(-t74, t87, t82);
-    let t93 = fma(-t75, t87, t83);
-    let t94 = fma(-t74, t88, t84 + t90);
-    let t95 = fma(-t75, t88, t85);
-    let t96 = fma(-t75, t89, t86 + t90);
-    let t97 = fma(-dq1, t74, fma(t64, t75, t65));
-    let t98 = fma(-t63, t75, fma(dq1, t73, t66));
-    let t99 = fma(-t64, t73, t63 * t74);
-    let t100 = t64 * t83;
-    let t101 = dq1 * t82;
-    let t102 = t63 * t85;
-    let t103 = p.m2 * t97;
-    let t104 = p.m2 * t98;
-    let t105 = p.m2 * t99;
-    let t106 = p.m2 * fma(t75, t99, fma(t74, t98, t73 * t97));
-    let t107 = -t11 * t29;
-    let t108 = t12 * t29;
-    let t109 = fma(-t12, t26, t11 * t23);
-    let t110 = fma(dq3, t12, t63);
-    let t111 = fma(dq3, t11, t64);
-    let t112 = fma(dq3, t107, t65);
-    let t113 = fma(dq3, t108, t66);
-    let t114 = dq3 * t109;
-    let t115 = fma(-t12, t111, t11 * t110);
-    let t116 = fma(-t11, t114, fma(-dq1, t108, t109 * t111));
-    let t117 = fma(t12, t114, fma(-t109, t110, dq1 * t107));
-    let t118 = fma(-t12, t113, fma(t11, t112, fma(-t107, t111, t108 * t110)));
-    let t119 = fma(p.c3z, t22, fma(p.c3y, t12, fma(p.c3x, t21, t23)));
-    let t120 = fma(p.c3z, t25, fma(p.c3y, t11, fma(p.c3x, t24, t26)));
-    let t121 = fma(p.c3z, t28, fma(p.c3x, t27, t29));
-    let t122 = fma(p.i3xz, t22, fma(p.i3xy, t12, p.i3xx * t21));
-    let t123 = fma(p.i3yz, t22, fma(p.i3yy, t12, p.i3xy * t21));
-    let t124 = fma(p.i3zz, t22, fma(p.i3yz, t12, p.i3xz * t21));
-    let t125 = fma(p.i3xz, t25, fma(p.i3xy, t11, p.i3xx * t24));
-    let t126 = fma(p.i3zz, t25, fma(p.i3yz, t11, p.i3xz * t24));
-    let t127 = fma(t22, t124, fma(t12, t123, t21 * t122));
-    let t128 = fma(t25, t124, fma(t11, t123, t24 * t122));
-    let t129 = fma(t28, t124, t27 * t122);
+    let t74 = p.m3 * t70;
+    let t75 = p.m3 * p.c3y;
+    let t76 = p.m3 * t71;
+    let t77 = fma(-p.c3y, t74, t72);
+    let t78 = fma(-t71, t74, t73);
+    let t79 = fma(-dq1, p.c3y, fma(t64, t71, t65));
+    let t80 = dq1 * t70;
+    let t81 = fma(-t64, t70, t66);
+    let t82 = p.m3 * t80;
+    let t83 = p.m3 * t81;
+    let t84 = p.m3 * fma(t71, t81, fma(p.c3y, t80, t70 * t79));
+    let t85 = -t25;
+    let t86 = dq4 + t64;
+    let t87 = fma(dq4, t85, t65);
+    let t88 = fma(dq4, t22, t66);
+    let t89 = fma(t22, t86, -t88);
+    let t90 = dq1 * t85;
+    let t91 = fma(-t85, t86, t87);
+    let t92 = fma(p.c4z, t21, fma(p.c4x, t20, t22));
+    let t93 = fma(p.c4z, t24, fma(p.c4x, t23, t25));
+    let t94 = fma(p.i4yz, t21, p.i4xy * t20);
+    let t95 = fma(
+        t24,
+        fma(p.i4zz, t21, p.i4xz * t20),
+        t23 * fma(p.i4xz, t21, p.i4xx * t20),
+    );
+    let t96 = p.m4 * t92;
+    let t97 = p.m4 * p.c4y;
+    let t98 = p.m4 * t93;
+    let t99 = fma(-p.c4y, t96, t94);
+    let t100 = fma(-t93, t96, t95);
+    let t101 = fma(-dq1, p.c4y, fma(t86, t93, t87));
+    let t102 = dq1 * t92;
+    let t103 = fma(-t86, t92, t88);
+    let t104 = p.m4 * t102;
+    let t105 = p.m4 * t103;
+    let t106 = p.m4 * fma(t93, t103, fma(p.c4y, t102, t92 * t101));
+    let t107 = fma(-t24, t28, t21 * t33);
+    let t108 = dq5 * t21;
+    let t109 = fma(dq5, t24, dq1);
+    let t110 = dq5 * t107;
+    let t111 = t24 * t86;
+    let t112 = fma(-t24, t108, t21 * t109);
+    let t113 = -t21 * t86;
+    let t114 = fma(-t107, t109, t24 * t110);
+    let t115 = fma(-t24, t87, t21 * t88);
+    let t116 = fma(-t21, t110, t107 * t108);
+    let t117 = fma(p.c5z, t21, fma(p.c5x, t26, t28));
+    let t118 = p.c5x * t29;
+    let t119 = fma(p.c5z, t24, fma(p.c5x, t31, t33));
+    let t120 = fma(p.i5xz, t21, fma(p.i5xy, t27, p.i5xx * t26));
+    let t121 = fma(p.i5yz, t21, fma(p.i5yy, t27, p.i5xy * t26));
+    let t122 = fma(p.i5zz, t21, fma(p.i5yz, t27, p.i5xz * t26));
+    let t123 = fma(p.i5xy, t30, p.i5xx * t29);
+    let t124 = fma(p.i5yy, t30, p.i5xy * t29);
+    let t125 = fma(t21, t122, fma(t27, t121, t26 * t120));
+    let t126 = fma(t30, t121, t29 * t120);
+    let t127 = fma(t24, t122, fma(t32, t121, t31 * t120));
+    let t128 = fma(t30, t124, t29 * t123);
+    let t129 = fma(t24, fma(p.i5yz, t30, p.i5xz * t29), fma(t32, t124, t31 * t123));
     let t130 = fma(
-        t25,
-        t126,
-        fma(t11, fma(p.i3yz, t25, fma(p.i3yy, t11, p.i3xy * t24)), t24 * t125),
+        t24,
+        fma(p.i5zz, t24, fma(p.i5yz, t32, p.i5xz * t31)),
+        fma(
+            t32,
+            fma(p.i5yz, t24, fma(p.i5yy, t32, p.i5xy * t31)),
+            t31 * fma(p.i5xz, t24, fma(p.i5xy, t32, p.i5xx * t31)),
+        ),
     );
-    let t131 = fma(t28, t126, t27 * t125);
-    let t132 = fma(
-        t28,
-        fma(p.i3zz, t28, p.i3xz * t27),
-        t27 * fma(p.i3xz, t28, p.i3xx * t27),
-    );
-    let t133 = p.m3 * t119;
-    let t134 = p.m3 * t120;
-    let t135 = p.m3 * t121;
-    let t136 = p.m3 * fma(t121, t121, fma(t120, t120, t119 * t119));
-    let t137 = fma(-t119, t133, t127) + t136;
-    let t138 = fma(-t120, t133, t128);
-    let t139 = fma(-t121, t133, t129);
-    let t140 = fma(-t120, t134, t130 + t136);
-    let t141 = fma(-t121, t134, t131);
-    let t142 = fma(-t121, t135, t132 + t136);
-    let t143 = fma(-dq1, t120, fma(t111, t121, t112));
-    let t144 = fma(-t110, t121, fma(dq1, t119, t113));
-    let t145 = fma(-t111, t119, fma(t110, t120, t114));
-    let t146 = t111 * t129;
-    let t147 = dq1 * t128;
-    let t148 = t110 * t131;
-    let t149 = p.m3 * t143;
-    let t150 = p.m3 * t144;
-    let t151 = p.m3 * t145;
-    let t152 = p.m3 * fma(t121, t145, fma(t120, t144, t119 * t143));
-    let t153 = -t11 * t38;
-    let t154 = t12 * t38;
-    let t155 = fma(-t12, t35, t11 * t32);
-    let t156 = fma(dq4, t12, t110);
-    let t157 = fma(dq4, t11, t111);
-    let t158 = fma(dq4, t153, t112);
-    let t159 = fma(dq4, t154, t113);
-    let t160 = fma(dq4, t155, t114);
-    let t161 = fma(-t12, t157, t11 * t156);
-    let t162 = fma(-t11, t160, fma(-dq1, t154, t155 * t157));
-    let t163 = fma(t12, t160, fma(-t155, t156, dq1 * t153));
-    let t164 = fma(-t12, t159, fma(t11, t158, fma(-t153, t157, t154 * t156)));
-    let t165 = fma(p.c4z, t31, fma(p.c4y, t12, fma(p.c4x, t30, t32)));
-    let t166 = fma(p.c4z, t34, fma(p.c4y, t11, fma(p.c4x, t33, t35)));
-    let t167 = fma(p.c4z, t37, fma(p.c4x, t36, t38));
-    let t168 = fma(p.i4xz, t31, fma(p.i4xy, t12, p.i4xx * t30));
-    let t169 = fma(p.i4yz, t31, fma(p.i4yy, t12, p.i4xy * t30));
-    let t170 = fma(p.i4zz, t31, fma(p.i4yz, t12, p.i4xz * t30));
-    let t171 = fma(p.i4xz, t34, fma(p.i4xy, t11, p.i4xx * t33));
-    let t172 = fma(p.i4zz, t34, fma(p.i4yz, t11, p.i4xz * t33));
-    let t173 = fma(t31, t170, fma(t12, t169, t30 * t168));
-    let t174 = fma(t34, t170, fma(t11, t169, t33 * t168));
-    let t175 = fma(t37, t170, t36 * t168);
-    let t176 = fma(
-        t34,
-        t172,
-        fma(t11, fma(p.i4yz, t34, fma(p.i4yy, t11, p.i4xy * t33)), t33 * t171),
-    );
-    let t177 = fma(t37, t172, t36 * t171);
+    let t131 = p.m5 * t117;
+    let t132 = p.m5 * t118;
+    let t133 = p.m5 * t119;
+    let t134 = p.m5 * fma(t119, t119, fma(t118, t118, t117 * t117));
+    let t135 = fma(-t117, t131, t125) + t134;
+    let t136 = fma(-t118, t131, t126);
+    let t137 = fma(-t119, t131, t127);
+    let t138 = fma(-t118, t132, t128 + t134);
+    let t139 = fma(-t119, t132, t129);
+    let t140 = fma(-t119, t133, t130 + t134);
+    let t141 = fma(-t109, t118, fma(t86, t119, t87));
+    let t142 = fma(-t108, t119, fma(t109, t117, t110));
+    let t143 = fma(-t86, t117, fma(t108, t118, t88));
+    let t144 = t108 * t129;
+    let t145 = p.m5 * t141;
+    let t146 = p.m5 * t142;
+    let t147 = p.m5 * t143;
+    let t148 = p.m5 * fma(t119, t143, fma(t118, t142, t117 * t141));
+    let t149 = fma(-t29, t42, t31 * t39);
+    let t150 = fma(-t31, t36, t26 * t42);
+    let t151 = fma(-t26, t39, t29 * t36);
+    let t152 = fma(dq6, t26, t108);
+    let t153 = fma(dq6, t29, t86);
+    let t154 = fma(dq6, t31, t109);
+    let t155 = fma(dq6, t149, t87);
+    let t156 = fma(dq6, t150, t110);
+    let t157 = fma(dq6, t151, t88);
+    let t158 = fma(-t29, t154, t31 * t153);
+    let t159 = fma(-t31, t152, t26 * t154);
+    let t160 = fma(-t26, t153, t29 * t152);
+    let t161 = fma(-t29, t157, fma(t31, t156, fma(-t150, t154, t151 * t153)));
+    let t162 = fma(-t31, t155, fma(t26, t157, fma(-t151, t152, t149 * t154)));
+    let t163 = fma(-t26, t156, fma(t29, t155, fma(-t149, t153, t150 * t152)));
+    let t164 = fma(p.c6z, t35, fma(p.c6y, t34, fma(p.c6x, t26, t36)));
+    let t165 = fma(p.c6z, t38, fma(p.c6y, t37, fma(p.c6x, t29, t39)));
+    let t166 = fma(p.c6z, t41, fma(p.c6y, t40, fma(p.c6x, t31, t42)));
+    let t167 = fma(p.i6xz, t35, fma(p.i6xy, t34, p.i6xx * t26));
+    let t168 = fma(p.i6yz, t35, fma(p.i6yy, t34, p.i6xy * t26));
+    let t169 = fma(p.i6zz, t35, fma(p.i6yz, t34, p.i6xz * t26));
+    let t170 = fma(p.i6xz, t38, fma(p.i6xy, t37, p.i6xx * t29));
+    let t171 = fma(p.i6yz, t38, fma(p.i6yy, t37, p.i6xy * t29));
+    let t172 = fma(p.i6zz, t38, fma(p.i6yz, t37, p.i6xz * t29));
+    let t173 = fma(t35, t169, fma(t34, t168, t26 * t167));
+    let t174 = fma(t38, t169, fma(t37, t168, t29 * t167));
+    let t175 = fma(t41, t169, fma(t40, t168, t31 * t167));
+    let t176 = fma(t38, t172, fma(t37, t171, t29 * t170));
+    let t177 = fma(t41, t172, fma(t40, t171, t31 * t170));
     let t178 = fma(
-        t37,
-        fma(p.i4zz, t37, p.i4xz * t36),
-        t36 * fma(p.i4xz, t37, p.i4xx * t36),
-    );
-    let t179 = p.m4 * t165;
-    let t180 = p.m4 * t166;
-    let t181 = p.m4 * t167;
-    let t182 = p.m4 * fma(t167, t167, fma(t166, t166, t165 * t165));
-    let t183 = fma(-t165, t179, t173) + t182;
-    let t184 = fma(-t166, t179, t174);
-    let t185 = fma(-t167, t179, t175);
-    let t186 = fma(-t166, t180, t176 + t182);
-    let t187 = fma(-t167, t180, t177);
-    let t188 = fma(-t167, t181, t178 + t182);
-    let t189 = fma(-dq1, t166, fma(t157, t167, t158));
-    let t190 = fma(-t156, t167, fma(dq1, t165, t159));
-    let t191 = fma(-t157, t165, fma(t156, t166, t160));
-    let t192 = t157 * t175;
-    let t193 = dq1 * t174;
-    let t194 = t156 * t177;
-    let t195 = p.m4 * t189;
-    let t196 = p.m4 * t190;
-    let t197 = p.m4 * t191;
-    let t198 = p.m4 * fma(t167, t191, fma(t166, t190, t165 * t189));
-    let t199 = fma(-t34, t47, t37 * t44);
-    let t200 = fma(-t37, t41, t31 * t47);
-    let t201 = fma(-t31, t44, t34 * t41);
-    let t202 = fma(dq5, t31, t156);
-    let t203 = fma(dq5, t34, t157);
-    let t204 = fma(dq5, t37, dq1);
-    let t205 = fma(dq5, t199, t158);
-    let t206 = fma(dq5, t200, t159);
-    let t207 = fma(dq5, t201, t160);
-    let t208 = fma(-t34, t204, t37 * t203);
-    let t209 = fma(-t37, t202, t31 * t204);
-    let t210 = fma(-t31, t203, t34 * t202);
-    let t211 = fma(-t34, t207, fma(t37, t206, fma(-t200, t204, t201 * t203)));
-    let t212 = fma(-t37, t205, fma(t31, t207, fma(-t201, t202, t199 * t204)));
-    let t213 = fma(-t31, t206, fma(t34, t205, fma(-t199, t203, t200 * t202)));
-    let t214 = fma(p.c5z, t31, fma(p.c5x, t39, t41));
-    let t215 = fma(p.c5z, t34, fma(p.c5x, t42, t44));
-    let t216 = fma(p.c5z, t37, fma(p.c5x, t45, t47));
-    let t217 = fma(p.i5xz, t31, fma(p.i5xy, t40, p.i5xx * t39));
-    let t218 = fma(p.i5yz, t31, fma(p.i5yy, t40, p.i5xy * t39));
-    let t219 = fma(p.i5zz, t31, fma(p.i5yz, t40, p.i5xz * t39));
-    let t220 = fma(p.i5xz, t34, fma(p.i5xy, t43, p.i5xx * t42));
-    let t221 = fma(p.i5yz, t34, fma(p.i5yy, t43, p.i5xy * t42));
-    let t222 = fma(p.i5zz, t34, fma(p.i5yz, t43, p.i5xz * t42));
-    let t223 = fma(t31, t219, fma(t40, t218, t39 * t217));
-    let t224 = fma(t34, t219, fma(t43, t218, t42 * t217));
-    let t225 = fma(t37, t219, fma(t46, t218, t45 * t217));
-    let t226 = fma(t34, t222, fma(t43, t221, t42 * t220));
-    let t227 = fma(t37, t222, fma(t46, t221, t45 * t220));
-    let t228 = fma(
-        t37,
-        fma(p.i5zz, t37, fma(p.i5yz, t46, p.i5xz * t45)),
+        t41,
+        fma(p.i6zz, t41, fma(p.i6yz, t40, p.i6xz * t31)),
         fma(
-            t46,
-            fma(p.i5yz, t37, fma(p.i5yy, t46, p.i5xy * t45)),
-            t45 * fma(p.i5xz, t37, fma(p.i5xy, t46, p.i5xx * t45)),
+            t40,
+            fma(p.i6yz, t41, fma(p.i6yy, t40, p.i6xy * t31)),
+            t31 * fma(p.i6xz, t41, fma(p.i6xy, t40, p.i6xx * t31)),
         ),
     );
-    let t229 = p.m5 * t214;
-    let t230 = p.m5 * t215;
-    let t231 = p.m5 * t216;
-    let t232 = p.m5 * fma(t216, t216, fma(t215, t215, t214 * t214));
-    let t233 = fma(-t214, t229, t223) + t232;
-    let t234 = fma(-t215, t229, t224);
-    let t235 = fma(-t216, t229, t225);
-    let t236 = fma(-t215, t230, t226 + t232);
-    let t237 = fma(-t216, t230, t227);
-    let t238 = fma(-t216, t231, t228 + t232);
-    let t239 = fma(-t204, t215, fma(t203, t216, t205));
-    let t240 = fma(-t202, t216, fma(t204, t214, t206));
-    let t241 = fma(-t203, t214, fma(t202, t215, t207));
-    let t242 = t203 * t225;
-    let t243 = t204 * t224;
-    let t244 = t202 * t227;
-    let t245 = p.m5 * t239;
-    let t246 = p.m5 * t240;
-    let t247 = p.m5 * t241;
-    let t248 = p.m5 * fma(t216, t241, fma(t215, t240, t214 * t239));
-    let t249 = fma(-t42, t56, t45 * t53);
-    let t250 = fma(-t45, t50, t39 * t56);
-    let t251 = fma(-t39, t53, t42 * t50);
-    let t252 = fma(dq6, t39, t202);
-    let t253 = fma(dq6, t42, t203);
-    let t254 = fma(dq6, t45, t204);
-    let t255 = fma(dq6, t249, t205);
-    let t256 = fma(dq6, t250, t206);
-    let t257 = fma(dq6, t251, t207);
-    let t258 = fma(-t42, t254, t45 * t253);
-    let t259 = fma(-t45, t252, t39 * t254);
-    let t260 = fma(-t39, t253, t42 * t252);
-    let t261 = fma(-t42, t257, fma(t45, t256, fma(-t250, t254, t251 * t253)));
-    let t262 = fma(-t45, t255, fma(t39, t257, fma(-t251, t252, t249 * t254)));
-    let t263 = fma(-t39, t256, fma(t42, t255, fma(-t249, t253, t250 * t252)));
-    let t264 = fma(p.c6z, t49, fma(p.c6y, t48, fma(p.c6x, t39, t50)));
-    let t265 = fma(p.c6z, t52, fma(p.c6y, t51, fma(p.c6x, t42, t53)));
-    let t266 = fma(p.c6z, t55, fma(p.c6y, t54, fma(p.c6x, t45, t56)));
-    let t267 = fma(p.i6xz, t49, fma(p.i6xy, t48, p.i6xx * t39));
-    let t268 = fma(p.i6yz, t49, fma(p.i6yy, t48, p.i6xy * t39));
-    let t269 = fma(p.i6zz, t49, fma(p.i6yz, t48, p.i6xz * t39));
-    let t270 = fma(p.i6xz, t52, fma(p.i6xy, t51, p.i6xx * t42));
-    let t271 = fma(p.i6yz, t52, fma(p.i6yy, t51, p.i6xy * t42));
-    let t272 = fma(p.i6zz, t52, fma(p.i6yz, t51, p.i6xz * t42));
-    let t273 = fma(t49, t269, fma(t48, t268, t39 * t267));
-    let t274 = fma(t52, t269, fma(t51, t268, t42 * t267));
-    let t275 = fma(t55, t269, fma(t54, t268, t45 * t267));
-    let t276 = fma(t52, t272, fma(t51, t271, t42 * t270));
-    let t277 = fma(t55, t272, fma(t54, t271, t45 * t270));
-    let t278 = fma(
-        t55,
-        fma(p.i6zz, t55, fma(p.i6yz, t54, p.i6xz * t45)),
-        fma(
-            t54,
-            fma(p.i6yz, t55, fma(p.i6yy, t54, p.i6xy * t45)),
-            t45 * fma(p.i6xz, t55, fma(p.i6xy, t54, p.i6xx * t45)),
-        ),
-    );
-    let t279 = p.m6 * t264;
-    let t280 = p.m6 * t265;
-    let t281 = p.m6 * t266;
-    let t282 = p.m6 * fma(t266, t266, fma(t265, t265, t264 * t264));
-    let t283 = fma(-t264, t279, t273) + t282;
-    let t284 = fma(-t265, t279, t274);
-    let t285 = fma(-t266, t279, t275);
-    let t286 = fma(-t265, t280, t276 + t282);
-    let t287 = fma(-t266, t280, t277);
-    let t288 = fma(-t266, t281, t278 + t282);
-    let t289 = fma(-t254, t265, fma(t253, t266, t255));
-    let t290 = fma(-t252, t266, fma(t254, t264, t256));
-    let t291 = fma(-t253, t264, fma(t252, t265, t257));
-    let t292 = t253 * t275;
-    let t293 = t254 * t274;
-    let t294 = t252 * t277;
-    let t295 = p.m6 * t289;
-    let t296 = p.m6 * t290;
-    let t297 = p.m6 * t291;
-    let t298 = p.m6 * fma(t266, t291, fma(t265, t290, t264 * t289));
-    let t299 = fma(-2.0 * t264, t295, fma(2.0, t298, fma(-2.0, t293, 2.0 * t292)));
-    let t0_f = fma(-t254, t276, fma(t253, t277, fma(-t252, t275, t254 * t273)));
-    let t300 = fma(-t264, t296, fma(-t265, t295, t0_f));
-    let t1_f = fma(-t254, t277, fma(t253, t278, fma(-t253, t273, t252 * t274)));
-    let t301 = fma(-t264, t297, fma(-t266, t295, t1_f));
-    let t302 = fma(-2.0 * t265, t296, fma(2.0, t298, fma(-2.0, t294, 2.0 * t293)));
-    let t2_f = fma(-t252, t278, fma(t254, t275, fma(-t253, t274, t252 * t276)));
-    let t303 = fma(-t265, t297, fma(-t266, t296, t2_f));
-    let t304 = fma(-2.0 * t266, t297, fma(2.0, t298, fma(-2.0, t292, 2.0 * t294)));
-    let t3_f = fma(t257, t280, fma(t254, t285, fma(t253, t284, t252 * t283)));
-    let t305 = fma(-t256, t281, t3_f);
-    let t4_f = fma(t255, t281, fma(t254, t287, fma(t253, t286, t252 * t284)));
-    let t306 = fma(-t257, t279, t4_f);
-    let t5_f = fma(t256, t279, fma(t254, t288, fma(t253, t287, t252 * t285)));
-    let t307 = fma(-t255, t280, t5_f);
-    let t308 = fma(t253, t281, fma(-t254, t280, p.m6 * t255));
-    let t309 = fma(t254, t279, fma(-t252, t281, p.m6 * t256));
-    let t310 = fma(t252, t280, fma(-t253, t279, p.m6 * t257));
-    let t6_f = fma(t251, t280, fma(t45, t285, fma(t42, t284, t39 * t283)));
-    let t311 = fma(-t250, t281, t6_f);
-    let t7_f = fma(t249, t281, fma(t45, t287, fma(t42, t286, t39 * t284)));
-    let t312 = fma(-t251, t279, t7_f);
-    let t8_f = fma(t250, t279, fma(t45, t288, fma(t42, t287, t39 * t285)));
-    let t313 = fma(-t249, t280, t8_f);
-    let t314 = fma(t42, t281, fma(-t45, t280, p.m6 * t249));
-    let t315 = fma(t45, t279, fma(-t39, t281, p.m6 * t250));
-    let t316 = fma(t39, t280, fma(-t42, t279, p.m6 * t251));
-    let t317 = t39 * t299;
-    let t318 = t42 * t300;
-    let t319 = t45 * t301;
-    let t320 = t39 * t300;
-    let t321 = t42 * t302;
-    let t322 = t45 * t303;
-    let t323 = t39 * t301;
-    let t324 = t42 * t303;
-    let t325 = t45 * t304;
-    let t326 = t251 * t296;
-    let t327 = t250 * t297;
-    let t328 = t249 * t297;
-    let t329 = t251 * t295;
-    let t330 = t250 * t295;
-    let t331 = t249 * t296;
-    let t332 = t45 * t296;
-    let t333 = t42 * t297;
-    let t334 = t39 * t297;
-    let t335 = t45 * t295;
-    let t336 = t42 * t295;
-    let t337 = t39 * t296;
-    let t338 = t42 * t307;
-    let t339 = t45 * t306;
-    let t340 = t45 * t305;
-    let t341 = t39 * t307;
-    let t342 = t39 * t306;
-    let t343 = t42 * t305;
-    let t344 = t250 * t310;
-    let t345 = t251 * t309;
-    let t346 = t251 * t308;
-    let t347 = t249 * t310;
-    let t348 = t249 * t309;
-    let t349 = t250 * t308;
-    let t350 = t42 * t310;
-    let t351 = t45 * t309;
-    let t352 = t45 * t308;
-    let t353 = t39 * t310;
-    let t354 = t39 * t309;
-    let t355 = t42 * t308;
-    let t9_f = fma(t263, t280, fma(t260, t285, fma(t259, t284, t258 * t283)));
-    let t10_f = fma(0.5, t318, fma(0.5, t317, fma(-t262, t281, t9_f)));
-    let t11_f = fma(-0.5, t327, fma(0.5, t326, fma(0.5, t319, t10_f)));
-    let t12_f = fma(0.5, t344, fma(-0.5, t339, fma(0.5, t338, t11_f)));
-    let t356 = fma(-0.5, t345, t12_f);
-    let t13_f = fma(t261, t281, fma(t260, t287, fma(t259, t286, t258 * t284)));
-    let t14_f = fma(0.5, t321, fma(0.5, t320, fma(-t263, t279, t13_f)));
-    let t15_f = fma(-0.5, t329, fma(0.5, t328, fma(0.5, t322, t14_f)));
-    let t16_f = fma(0.5, t346, fma(-0.5, t341, fma(0.5, t340, t15_f)));
-    let t357 = fma(-0.5, t347, t16_f);
-    let t17_f = fma(t262, t279, fma(t260, t288, fma(t259, t287, t258 * t285)));
-    let t18_f = fma(0.5, t324, fma(0.5, t323, fma(-t261, t280, t17_f)));
-    let t19_f = fma(-0.5, t331, fma(0.5, t330, fma(0.5, t325, t18_f)));
-    let t20_f = fma(0.5, t348, fma(-0.5, t343, fma(0.5, t342, t19_f)));
-    let t358 = fma(-0.5, t349, t20_f);
-    let t21_f = fma(-0.5, t332, fma(t259, t281, fma(-t260, t280, p.m6 * t261)));
-    let t359 = fma(-0.5, t351, fma(0.5, t350, fma(0.5, t333, t21_f)));
-    let t22_f = fma(-0.5, t334, fma(t260, t279, fma(-t258, t281, p.m6 * t262)));
-    let t360 = fma(-0.5, t353, fma(0.5, t352, fma(0.5, t335, t22_f)));
-    let t23_f = fma(-0.5, t336, fma(t258, t280, fma(-t259, t279, p.m6 * t263)));
-    let t361 = fma(-0.5, t355, fma(0.5, t354, fma(0.5, t337, t23_f)));
-    let t24_f = fma(0.5, t326, fma(0.5, t319, fma(0.5, t318, 0.5 * t317)));
-    let t25_f = fma(0.5, t339, fma(-0.5, t338, fma(-0.5, t327, t24_f)));
-    let t362 = fma(0.5, t345, fma(-0.5, t344, t25_f));
-    let t26_f = fma(0.5, t328, fma(0.5, t322, fma(0.5, t321, 0.5 * t320)));
-    let t27_f = fma(0.5, t341, fma(-0.5, t340, fma(-0.5, t329, t26_f)));
-    let t363 = fma(0.5, t347, fma(-0.5, t346, t27_f));
-    let t28_f = fma(0.5, t330, fma(0.5, t325, fma(0.5, t324, 0.5 * t323)));
-    let t29_f = fma(0.5, t343, fma(-0.5, t342, fma(-0.5, t331, t28_f)));
-    let t364 = fma(0.5, t349, fma(-0.5, t348, t29_f));
-    let t365 = fma(0.5, t351, fma(-0.5, t350, fma(-0.5, t332, 0.5 * t333)));
-    let t366 = fma(0.5, t353, fma(-0.5, t352, fma(-0.5, t334, 0.5 * t335)));
-    let t367 = fma(0.5, t355, fma(-0.5, t354, fma(-0.5, t336, 0.5 * t337)));
-    let t368 = p.m5 + p.m6;
-    let t369 = t229 + t279;
-    let t370 = t230 + t280;
-    let t371 = t231 + t281;
-    let t372 = t233 + t283;
-    let t373 = t234 + t284;
-    let t374 = t235 + t285;
-    let t375 = t236 + t286;
-    let t376 = t237 + t287;
-    let t377 = t238 + t288;
-    let t378 = t245 + t295;
-    let t379 = t246 + t296;
-    let t380 = t247 + t297;
-    let t381 = fma(-2.0 * t214, t245, fma(2.0, t248, fma(-2.0, t243, 2.0 * t242)))
-        + t299;
-    let t30_f = fma(-t204, t226, fma(t203, t227, fma(-t202, t225, t204 * t223)));
-    let t382 = fma(-t214, t246, fma(-t215, t245, t30_f)) + t300;
-    let t31_f = fma(-t204, t227, fma(t203, t228, fma(-t203, t223, t202 * t224)));
-    let t383 = fma(-t214, t247, fma(-t216, t245, t31_f)) + t301;
-    let t384 = fma(-2.0 * t215, t246, fma(2.0, t248, fma(-2.0, t244, 2.0 * t243)))
-        + t302;
-    let t32_f = fma(-t202, t228, fma(t204, t225, fma(-t203, t224, t202 * t226)));
-    let t385 = fma(-t215, t247, fma(-t216, t246, t32_f)) + t303;
-    let t386 = fma(-2.0 * t216, t247, fma(2.0, t248, fma(-2.0, t242, 2.0 * t244)))
-        + t304;
-    let t33_f = fma(t207, t230, fma(t204, t235, fma(t203, t234, t202 * t233)));
-    let t387 = fma(-t206, t231, t33_f) + t305;
-    let t34_f = fma(t205, t231, fma(t204, t237, fma(t203, t236, t202 * t234)));
-    let t388 = fma(-t207, t229, t34_f) + t306;
-    let t35_f = fma(t206, t229, fma(t204, t238, fma(t203, t237, t202 * t235)));
-    let t389 = fma(-t205, t230, t35_f) + t307;
-    let t390 = fma(t203, t231, fma(-t204, t230, p.m5 * t205)) + t308;
-    let t391 = fma(t204, t229, fma(-t202, t231, p.m5 * t206)) + t309;
-    let t392 = fma(t202, t230, fma(-t203, t229, p.m5 * t207)) + t310;
-    let t36_f = fma(t200, t369, fma(t37, t377, fma(t34, t376, t31 * t374)));
-    let t393 = fma(-t199, t370, t36_f);
-    let t394 = fma(t34, t371, fma(-t37, t370, t199 * t368));
-    let t395 = fma(t37, t369, fma(-t31, t371, t200 * t368));
-    let t396 = fma(t31, t370, fma(-t34, t369, t201 * t368));
-    let t397 = t31 * t381;
-    let t398 = t34 * t382;
-    let t399 = t37 * t383;
-    let t400 = t31 * t382;
-    let t401 = t34 * t384;
-    let t402 = t37 * t385;
-    let t403 = t31 * t383;
-    let t404 = t34 * t385;
-    let t405 = t37 * t386;
-    let t406 = t201 * t379;
-    let t407 = t200 * t380;
-    let t408 = t199 * t380;
-    let t409 = t201 * t378;
-    let t410 = t200 * t378;
-    let t411 = t199 * t379;
-    let t412 = t37 * t379;
-    let t413 = t34 * t380;
-    let t414 = t31 * t380;
-    let t415 = t37 * t378;
-    let t416 = t34 * t378;
-    let t417 = t31 * t379;
-    let t418 = t34 * t389;
-    let t419 = t37 * t388;
-    let t420 = t37 * t387;
-    let t421 = t31 * t389;
-    let t422 = t31 * t388;
-    let t423 = t34 * t387;
-    let t424 = t200 * t392;
-    let t425 = t201 * t391;
-    let t426 = t201 * t390;
-    let t427 = t199 * t392;
-    let t428 = t199 * t391;
-    let t429 = t200 * t390;
-    let t430 = t34 * t392;
-    let t431 = t37 * t391;
-    let t432 = t37 * t390;
-    let t433 = t31 * t392;
-    let t434 = t31 * t391;
-    let t435 = t34 * t390;
-    let t37_f = fma(-0.5, t412, fma(t209, t371, fma(-t210, t370, t211 * t368)));
-    let t436 = fma(-0.5, t431, fma(0.5, t430, fma(0.5, t413, t37_f)));
-    let t38_f = fma(-0.5, t414, fma(t210, t369, fma(-t208, t371, t212 * t368)));
-    let t437 = fma(-0.5, t433, fma(0.5, t432, fma(0.5, t415, t38_f)));
-    let t39_f = fma(-0.5, t416, fma(t208, t370, fma(-t209, t369, t213 * t368)));
-    let t438 = fma(-0.5, t435, fma(0.5, t434, fma(0.5, t417, t39_f)));
-    let t439 = fma(0.5, t431, fma(-0.5, t430, fma(-0.5, t412, 0.5 * t413)));
-    let t440 = fma(0.5, t433, fma(-0.5, t432, fma(-0.5, t414, 0.5 * t415)));
-    let t441 = fma(0.5, t435, fma(-0.5, t434, fma(-0.5, t416, 0.5 * t417)));
-    let t442 = p.m4 + t368;
-    let t443 = t179 + t369;
-    let t444 = t180 + t370;
-    let t445 = t181 + t371;
-    let t446 = t183 + t372;
-    let t447 = t184 + t373;
-    let t448 = t185 + t374;
-    let t449 = t186 + t375;
-    let t450 = t187 + t376;
-    let t451 = t188 + t377;
-    let t452 = t195 + t378;
-    let t453 = t196 + t379;
-    let t454 = t197 + t380;
-    let t455 = fma(-2.0 * t165, t195, fma(2.0, t198, fma(-2.0, t193, 2.0 * t192)))
-        + t381;
-    let t40_f = fma(-dq1, t176, fma(t157, t177, fma(-t156, t175, dq1 * t173)));
-    let t456 = fma(-t165, t196, fma(-t166, t195, t40_f)) + t382;
-    let t41_f = fma(-dq1, t177, fma(t157, t178, fma(-t157, t173, t156 * t174)));
-    let t457 = fma(-t165, t197, fma(-t167, t195, t41_f)) + t383;
-    let t458 = fma(-2.0 * t166, t196, fma(2.0, t198, fma(-2.0, t194, 2.0 * t193)))
-        + t384;
-    let t42_f = fma(-t156, t178, fma(dq1, t175, fma(-t157, t174, t156 * t176)));
-    let t459 = fma(-t166, t197, fma(-t167, t196, t42_f)) + t385;
-    let t43_f = fma(t160, t180, fma(dq1, t185, fma(t157, t184, t156 * t183)));
-    let t460 = fma(-t159, t181, t43_f) + t387;
-    let t44_f = fma(t158, t181, fma(dq1, t187, fma(t157, t186, t156 * t184)));
-    let t461 = fma(-t160, t179, t44_f) + t388;
-    let t45_f = fma(t159, t179, fma(dq1, t188, fma(t157, t187, t156 * t185)));
-    let t462 = fma(-t158, t180, t45_f) + t389;
-    let t463 = fma(t157, t181, fma(-dq1, t180, p.m4 * t158)) + t390;
-    let t464 = fma(dq1, t179, fma(-t156, t181, p.m4 * t159)) + t391;
-    let t465 = fma(t156, t180, fma(-t157, t179, p.m4 * t160)) + t392;
-    let t466 = fma(-t153, t444, fma(t154, t443, fma(t11, t450, t12 * t448)));
-    let t467 = fma(t11, t445, t153 * t442);
-    let t468 = fma(-t12, t445, t154 * t442);
-    let t469 = fma(t12, t444, fma(-t11, t443, t155 * t442));
-    let t470 = t12 * t455;
-    let t471 = t11 * t456;
-    let t472 = t12 * t456;
-    let t473 = t11 * t458;
-    let t474 = t12 * t457;
-    let t475 = t11 * t459;
-    let t476 = t155 * t453;
-    let t477 = t154 * t454;
-    let t478 = t153 * t454;
-    let t479 = t155 * t452;
-    let t480 = t154 * t452;
-    let t481 = t153 * t453;
-    let t482 = t11 * t454;
-    let t483 = t12 * t454;
-    let t484 = t11 * t452;
-    let t485 = t12 * t453;
-    let t486 = t11 * t462;
-    let t487 = t12 * t462;
-    let t488 = t12 * t461;
-    let t489 = t11 * t460;
-    let t490 = t154 * t465;
-    let t491 = t155 * t464;
-    let t492 = t155 * t463;
-    let t493 = t153 * t465;
-    let t494 = t153 * t464;
-    let t495 = t154 * t463;
-    let t496 = t11 * t465;
-    let t497 = t12 * t465;
-    let t498 = t12 * t464;
-    let t499 = t11 * t463;
-    let t46_f = fma(0.5, t482, fma(t68, t445, fma(-t161, t444, t162 * t442)));
-    let t500 = fma(0.5, t496, t46_f);
-    let t47_f = fma(-0.5, t483, fma(t161, t443, fma(-t67, t445, t163 * t442)));
-    let t501 = fma(-0.5, t497, t47_f);
-    let t502 = fma(-0.5, t496, 0.5 * t482);
-    let t503 = fma(-0.5, t483, 0.5 * t497);
-    let t504 = fma(0.5, t499, fma(-0.5, t498, fma(-0.5, t484, 0.5 * t485)));
-    let t505 = p.m3 + t442;
-    let t506 = t133 + t443;
-    let t507 = t134 + t444;
-    let t508 = t135 + t445;
-    let t509 = t137 + t446;
-    let t510 = t138 + t447;
-    let t511 = t139 + t448;
-    let t512 = t140 + t449;
-    let t513 = t141 + t450;
-    let t514 = t142 + t451;
-    let t515 = t149 + t452;
-    let t516 = t150 + t453;
-    let t517 = t151 + t454;
-    let t518 = fma(-2.0 * t119, t149, fma(2.0, t152, fma(-2.0, t147, 2.0 * t146)))
-        + t455;
-    let t48_f = fma(-dq1, t130, fma(t111, t131, fma(-t110, t129, dq1 * t127)));
-    let t519 = fma(-t119, t150, fma(-t120, t149, t48_f)) + t456;
-    let t49_f = fma(-dq1, t131, fma(t111, t132, fma(-t111, t127, t110 * t128)));
-    let t520 = fma(-t119, t151, fma(-t121, t149, t49_f)) + t457;
-    let t521 = fma(-2.0 * t120, t150, fma(2.0, t152, fma(-2.0, t148, 2.0 * t147)))
-        + t458;
-    let t50_f = fma(-t110, t132, fma(dq1, t129, fma(-t111, t128, t110 * t130)));
-    let t522 = fma(-t120, t151, fma(-t121, t150, t50_f)) + t459;
-    let t51_f = fma(t114, t134, fma(dq1, t139, fma(t111, t138, t110 * t137)));
-    let t523 = fma(-t113, t135, t51_f) + t460;
-    let t52_f = fma(t112, t135, fma(dq1, t141, fma(t111, t140, t110 * t138)));
-    let t524 = fma(-t114, t133, t52_f) + t461;
-    let t53_f = fma(t113, t133, fma(dq1, t142, fma(t111, t141, t110 * t139)));
-    let t525 = fma(-t112, t134, t53_f) + t462;
-    let t526 = fma(t111, t135, fma(-dq1, t134, p.m3 * t112)) + t463;
-    let t527 = fma(dq1, t133, fma(-t110, t135, p.m3 * t113)) + t464;
-    let t528 = fma(t110, t134, fma(-t111, t133, p.m3 * t114)) + t465;
-    let t529 = fma(-t107, t507, fma(t108, t506, fma(t11, t513, t12 * t511)));
-    let t530 = fma(t11, t508, t107 * t505);
-    let t531 = fma(-t12, t508, t108 * t505);
-    let t532 = fma(t12, t507, fma(-t11, t506, t109 * t505));
-    let t533 = t12 * t518;
-    let t534 = t11 * t519;
-    let t535 = t12 * t519;
-    let t536 = t11 * t521;
-    let t537 = t12 * t520;
-    let t538 = t11 * t522;
-    let t539 = t109 * t516;
-    let t540 = t108 * t517;
-    let t541 = t107 * t517;
-    let t542 = t109 * t515;
-    let t543 = t108 * t515;
-    let t544 = t107 * t516;
-    let t545 = t11 * t517;
-    let t546 = t12 * t517;
-    let t547 = t11 * t525;
-    let t548 = t12 * t525;
-    let t549 = t12 * t524;
-    let t550 = t11 * t523;
-    let t551 = t108 * t528;
-    let t552 = t109 * t527;
-    let t553 = t109 * t526;
-    let t554 = t107 * t528;
-    let t555 = t107 * t527;
-    let t556 = t108 * t526;
-    let t557 = t11 * t528;
-    let t558 = t12 * t528;
-    let t559 = fma(-0.5, t557, 0.5 * t545);
-    let t560 = fma(-0.5, t546, 0.5 * t558);
-    let t561 = p.m2 + t505;
-    let t562 = t87 + t506;
-    let t563 = t88 + t507;
-    let t564 = t89 + t508;
-    let t565 = t92 + t510;
-    let t566 = t93 + t511;
-    let t567 = t95 + t513;
-    let t568 = t105 + t517;
-    let t54_f = fma(-dq1, t84, fma(t64, t85, fma(-t63, t83, dq1 * t81)));
-    let t569 = fma(-t73, t104, fma(-t74, t103, t54_f)) + t519;
-    let t55_f = fma(t66, t87, fma(dq1, t96, fma(t64, t95, t63 * t93)));
-    let t570 = fma(-t65, t88, t55_f) + t525;
-    let t571 = fma(-t64, t87, t63 * t88) + t528;
-    let t56_f = fma(-dq1, t85, fma(t64, t86, fma(-t64, t81, t63 * t82)));
-    let t572 = t12 * (fma(-t73, t105, fma(-t75, t103, t56_f)) + t520);
-    let t57_f = fma(-t63, t86, fma(dq1, t83, fma(-t64, t82, t63 * t84)));
-    let t573 = t11 * (fma(-t74, t105, fma(-t75, t104, t57_f)) + t522);
-    let t574 = t62 * (t103 + t515);
-    let t575 = t61 * (t104 + t516);
-    let t576 = t12 * (fma(t65, t89, fma(dq1, t95, fma(t64, t94, t63 * t92))) + t524);
-    let t577 = t11 * (fma(-t66, t89, fma(dq1, t93, fma(t64, t92, t63 * t91))) + t523);
-    let t578 = t61 * (fma(dq1, t87, fma(-t63, t89, p.m2 * t66)) + t527);
-    let t579 = t62 * (fma(t64, t89, fma(-dq1, t88, p.m2 * t65)) + t526);
-    let t58_f = fma(t164, t444, fma(t161, t448, fma(t68, t447, t67 * t446)));
-    let t59_f = fma(0.5, t471, fma(0.5, t470, fma(-t163, t445, t58_f)));
-    let t60_f = fma(0.5, t486, fma(-0.5, t477, fma(0.5, t476, t59_f)));
-    let t580 = t12 * fma(-0.5, t491, fma(0.5, t490, t60_f));
-    let t61_f = fma(t162, t445, fma(t161, t450, fma(t68, t449, t67 * t447)));
-    let t62_f = fma(0.5, t473, fma(0.5, t472, fma(-t164, t443, t61_f)));
-    let t63_f = fma(-0.5, t487, fma(-0.5, t479, fma(0.5, t478, t62_f)));
-    let t581 = t11 * fma(-0.5, t493, fma(0.5, t492, t63_f));
-    let t64_f = fma(t213, t370, fma(t210, t374, fma(t209, t373, t208 * t372)));
-    let t65_f = fma(0.5, t398, fma(0.5, t397, fma(-t212, t371, t64_f)));
-    let t66_f = fma(-0.5, t407, fma(0.5, t406, fma(0.5, t399, t65_f)));
-    let t67_f = fma(0.5, t424, fma(-0.5, t419, fma(0.5, t418, t66_f)));
-    let t582 = t12 * fma(-0.5, t425, t67_f);
-    let t68_f = fma(t211, t371, fma(t210, t376, fma(t209, t375, t208 * t373)));
-    let t69_f = fma(0.5, t401, fma(0.5, t400, fma(-t213, t369, t68_f)));
-    let t70_f = fma(-0.5, t409, fma(0.5, t408, fma(0.5, t402, t69_f)));
-    let t71_f = fma(0.5, t426, fma(-0.5, t421, fma(0.5, t420, t70_f)));
-    let t583 = t11 * fma(-0.5, t427, t71_f);
-    let t584 = t12 * t356;
-    let t585 = t11 * t357;
-    let t586 = t67 * fma(-t108, t508, fma(t109, t507, fma(t11, t510, t12 * t509)));
-    let t587 = t68 * fma(-t109, t506, fma(t107, t508, fma(t11, t512, t12 * t510)));
-    let t72_f = fma(-0.5, t540, fma(0.5, t539, fma(0.5, t534, 0.5 * t533)));
-    let t588 = t12 * fma(0.5, t552, fma(-0.5, t551, fma(-0.5, t547, t72_f)));
-    let t73_f = fma(-0.5, t542, fma(0.5, t541, fma(0.5, t536, 0.5 * t535)));
-    let t589 = t11 * fma(0.5, t554, fma(-0.5, t553, fma(0.5, t548, t73_f)));
-    let t590 = t67 * fma(-t154, t445, fma(t155, t444, fma(t11, t447, t12 * t446)));
-    let t591 = t68 * fma(-t155, t443, fma(t153, t445, fma(t11, t449, t12 * t447)));
-    let t74_f = fma(-0.5, t477, fma(0.5, t476, fma(0.5, t471, 0.5 * t470)));
-    let t592 = t12 * fma(0.5, t491, fma(-0.5, t490, fma(-0.5, t486, t74_f)));
-    let t75_f = fma(-0.5, t479, fma(0.5, t478, fma(0.5, t473, 0.5 * t472)));
-    let t593 = t11 * fma(0.5, t493, fma(-0.5, t492, fma(0.5, t487, t75_f)));
-    let t76_f = fma(t201, t370, fma(t37, t374, fma(t34, t373, t31 * t372)));
-    let t594 = t67 * fma(-t200, t371, t76_f);
-    let t77_f = fma(t199, t371, fma(t37, t376, fma(t34, t375, t31 * t373)));
-    let t595 = t68 * fma(-t201, t369, t77_f);
-    let t78_f = fma(0.5, t406, fma(0.5, t399, fma(0.5, t398, 0.5 * t397)));
-    let t79_f = fma(0.5, t419, fma(-0.5, t418, fma(-0.5, t407, t78_f)));
-    let t596 = t12 * fma(0.5, t425, fma(-0.5, t424, t79_f));
-    let t80_f = fma(0.5, t408, fma(0.5, t402, fma(0.5, t401, 0.5 * t400)));
-    let t81_f = fma(0.5, t421, fma(-0.5, t420, fma(-0.5, t409, t80_f)));
-    let t597 = t11 * fma(0.5, t427, fma(-0.5, t426, t81_f));
-    let t598 = t67 * t311;
-    let t599 = t68 * t312;
-    let t600 = t12 * t362;
-    let t601 = t11 * t363;
-    let t82_f = fma(t71, t562, fma(t69, t96 + t514, fma(t68, t567, t67 * t566)));
-    let t83_f = fma(0.5, t573, fma(0.5, t572, fma(-t70, t563, t82_f)));
-    let t84_f = fma(0.5, t576, fma(-0.5, t575, fma(0.5, t574, t83_f)));
-    let t85_f = fma(t117, t506, fma(t115, t514, fma(t68, t513, t67 * t511)));
-    let t86_f = fma(0.5, t538, fma(0.5, t537, fma(-t116, t507, t85_f)));
-    let t87_f = fma(0.5, t549, fma(-0.5, t544, fma(0.5, t543, t86_f)));
-    let t88_f = fma(t163, t443, fma(t161, t451, fma(t68, t450, t67 * t448)));
-    let t89_f = fma(0.5, t475, fma(0.5, t474, fma(-t162, t444, t88_f)));
-    let t90_f = fma(0.5, t488, fma(-0.5, t481, fma(0.5, t480, t89_f)));
-    let t91_f = fma(t212, t369, fma(t210, t377, fma(t209, t376, t208 * t374)));
-    let t92_f = fma(0.5, t404, fma(0.5, t403, fma(-t211, t370, t91_f)));
-    let t93_f = fma(-0.5, t411, fma(0.5, t410, fma(0.5, t405, t92_f)));
-    let t94_f = fma(0.5, t428, fma(-0.5, t423, fma(0.5, t422, t93_f)));
-    let t95_f = fma(
-        fma(-0.5, t495, fma(0.5, t494, fma(-0.5, t489, t90_f))),
+    let t179 = p.m6 * t164;
+    let t180 = p.m6 * t165;
+    let t181 = p.m6 * t166;
+    let t182 = p.m6 * fma(t166, t166, fma(t165, t165, t164 * t164));
+    let t183 = fma(-t164, t179, t173) + t182;
+    let t184 = fma(-t165, t179, t174);
+    let t185 = fma(-t166, t179, t175);
+    let t186 = fma(-t165, t180, t176 + t182);
+    let t187 = fma(-t166, t180, t177);
+    let t188 = fma(-t166, t181, t178 + t182);
+    let t189 = fma(-t154, t165, fma(t153, t166, t155));
+    let t190 = fma(-t152, t166, fma(t154, t164, t156));
+    let t191 = fma(-t153, t164, fma(t152, t165, t157));
+    let t192 = t153 * t175;
+    let t193 = t154 * t174;
+    let t194 = t152 * t177;
+    let t195 = p.m6 * t189;
+    let t196 = p.m6 * t190;
+    let t197 = p.m6 * t191;
+    let t198 = p.m6 * fma(t166, t191, fma(t165, t190, t164 * t189));
+    let t0_f = fma(-t154, t176, fma(t153, t177, fma(-t152, t175, t154 * t173)));
+    let t199 = fma(-t164, t196, fma(-t165, t195, t0_f));
+    let t1_f = fma(-t154, t177, fma(t153, t178, fma(-t153, t173, t152 * t174)));
+    let t200 = fma(-t164, t197, fma(-t166, t195, t1_f));
+    let t201 = fma(-2.0 * t165, t196, fma(2.0, t198, fma(-2.0, t194, 2.0 * t193)));
+    let t2_f = fma(-t152, t178, fma(t154, t175, fma(-t153, t174, t152 * t176)));
+    let t202 = fma(-t165, t197, fma(-t166, t196, t2_f));
+    let t203 = fma(-2.0 * t166, t197, fma(2.0, t198, fma(-2.0, t192, 2.0 * t194)));
+    let t3_f = fma(t157, t180, fma(t154, t185, fma(t153, t184, t152 * t183)));
+    let t204 = fma(-t156, t181, t3_f);
+    let t4_f = fma(t155, t181, fma(t154, t187, fma(t153, t186, t152 * t184)));
+    let t205 = fma(-t157, t179, t4_f);
+    let t5_f = fma(t156, t179, fma(t154, t188, fma(t153, t187, t152 * t185)));
+    let t206 = fma(-t155, t180, t5_f);
+    let t207 = fma(t153, t181, fma(-t154, t180, p.m6 * t155));
+    let t208 = fma(t154, t179, fma(-t152, t181, p.m6 * t156));
+    let t209 = fma(t152, t180, fma(-t153, t179, p.m6 * t157));
+    let t6_f = fma(t151, t180, fma(t31, t185, fma(t29, t184, t26 * t183)));
+    let t210 = fma(-t150, t181, t6_f);
+    let t211 = fma(t29, t181, fma(-t31, t180, p.m6 * t149));
+    let t212 = fma(t31, t179, fma(-t26, t181, p.m6 * t150));
+    let t213 = fma(t26, t180, fma(-t29, t179, p.m6 * t151));
+    let t214 = t26 * fma(-2.0 * t164, t195, fma(2.0, t198, fma(-2.0, t193, 2.0 * t192)));
+    let t215 = t29 * t199;
+    let t216 = t31 * t200;
+    let t217 = t26 * t199;
+    let t218 = t29 * t201;
+    let t219 = t31 * t202;
+    let t220 = t26 * t200;
+    let t221 = t29 * t202;
+    let t222 = t31 * t203;
+    let t223 = t151 * t196;
+    let t224 = t150 * t197;
+    let t225 = t149 * t197;
+    let t226 = t151 * t195;
+    let t227 = t150 * t195;
+    let t228 = t149 * t196;
+    let t229 = t31 * t196;
+    let t230 = t29 * t197;
+    let t231 = t26 * t197;
+    let t232 = t31 * t195;
+    let t233 = t29 * t195;
+    let t234 = t26 * t196;
+    let t235 = t29 * t206;
+    let t236 = t31 * t205;
+    let t237 = t31 * t204;
+    let t238 = t26 * t206;
+    let t239 = t26 * t205;
+    let t240 = t29 * t204;
+    let t241 = t150 * t209;
+    let t242 = t151 * t208;
+    let t243 = t151 * t207;
+    let t244 = t149 * t209;
+    let t245 = t149 * t208;
+    let t246 = t150 * t207;
+    let t247 = t29 * t209;
+    let t248 = t31 * t208;
+    let t249 = t31 * t207;
+    let t250 = t26 * t209;
+    let t251 = t26 * t208;
+    let t252 = t29 * t207;
+    let t7_f = fma(t161, t181, fma(t160, t187, fma(t159, t186, t158 * t184)));
+    let t8_f = fma(0.5, t218, fma(0.5, t217, fma(-t163, t179, t7_f)));
+    let t9_f = fma(-0.5, t226, fma(0.5, t225, fma(0.5, t219, t8_f)));
+    let t10_f = fma(0.5, t243, fma(-0.5, t238, fma(0.5, t237, t9_f)));
+    let t253 = fma(-0.5, t244, t10_f);
+    let t11_f = fma(t162, t179, fma(t160, t188, fma(t159, t187, t158 * t185)));
+    let t12_f = fma(0.5, t221, fma(0.5, t220, fma(-t161, t180, t11_f)));
+    let t13_f = fma(-0.5, t228, fma(0.5, t227, fma(0.5, t222, t12_f)));
+    let t14_f = fma(0.5, t245, fma(-0.5, t240, fma(0.5, t239, t13_f)));
+    let t254 = fma(-0.5, t246, t14_f);
+    let t15_f = fma(-0.5, t229, fma(t159, t181, fma(-t160, t180, p.m6 * t161)));
+    let t255 = fma(-0.5, t248, fma(0.5, t247, fma(0.5, t230, t15_f)));
+    let t16_f = fma(-0.5, t233, fma(t158, t180, fma(-t159, t179, p.m6 * t163)));
+    let t256 = fma(-0.5, t252, fma(0.5, t251, fma(0.5, t234, t16_f)));
+    let t17_f = fma(0.5, t225, fma(0.5, t219, fma(0.5, t218, 0.5 * t217)));
+    let t18_f = fma(0.5, t238, fma(-0.5, t237, fma(-0.5, t226, t17_f)));
+    let t257 = fma(0.5, t244, fma(-0.5, t243, t18_f));
+    let t19_f = fma(0.5, t227, fma(0.5, t222, fma(0.5, t221, 0.5 * t220)));
+    let t20_f = fma(0.5, t240, fma(-0.5, t239, fma(-0.5, t228, t19_f)));
+    let t258 = fma(0.5, t246, fma(-0.5, t245, t20_f));
+    let t259 = fma(0.5, t248, fma(-0.5, t247, fma(-0.5, t229, 0.5 * t230)));
+    let t260 = fma(0.5, t252, fma(-0.5, t251, fma(-0.5, t233, 0.5 * t234)));
+    let t261 = p.m5 + p.m6;
+    let t262 = t131 + t179;
+    let t263 = t132 + t180;
+    let t264 = t133 + t181;
+    let t265 = t136 + t184;
+    let t266 = t137 + t185;
+    let t267 = t139 + t187;
+    let t268 = t145 + t195;
+    let t269 = t146 + t196;
+    let t21_f = fma(-t108, t130, fma(t109, t127, fma(-t86, t126, t108 * t128)));
+    let t270 = fma(-t118, t147, fma(-t119, t146, t21_f)) + t202;
+    let t271 = fma(-2.0 * t119, t147, fma(2.0, t148, fma(-2.0 * t86, t127, 2.0 * t144)))
+        + t203;
+    let t22_f = fma(t88, t132, fma(t109, t137, fma(t86, t136, t108 * t135)));
+    let t272 = fma(-t110, t133, t22_f) + t204;
+    let t273 = fma(t86, t133, fma(-t109, t132, p.m5 * t87)) + t207;
+    let t274 = fma(t109, t131, fma(-t108, t133, p.m5 * t110)) + t208;
+    let t275 = -t24 * t263;
+    let t276 = fma(t24, t262, fma(-t21, t264, t107 * t261));
+    let t277 = t21 * t263;
+    let t23_f = fma(-t109, t128, fma(t86, t129, fma(-t108, t127, t109 * t125)));
+    let t278 = t21 * (fma(-t117, t146, fma(-t118, t145, t23_f)) + t199);
+    let t279 = t24 * t270;
+    let t24_f = fma(-t109, t129, fma(t86, t130, fma(-t86, t125, t108 * t126)));
+    let t280 = t21 * (fma(-t117, t147, fma(-t119, t145, t24_f)) + t200);
+    let t281 = t24 * t271;
+    let t282 = t107 * t268;
+    let t283 = t24 * t269;
+    let t284 = t21 * t269;
+    let t285 = t24 * t272;
+    let t25_f = fma(t110, t131, fma(t109, t140, fma(t86, t139, t108 * t137)));
+    let t286 = t21 * (fma(-t87, t132, t25_f) + t206);
+    let t26_f = fma(t87, t133, fma(t109, t139, fma(t86, t138, t108 * t136)));
+    let t287 = t21 * (fma(-t88, t131, t26_f) + t205);
+    let t288 = t107 * t273;
+    let t289 = t24 * t274;
+    let t290 = t21 * t274;
+    let t27_f = fma(t114, t264, fma(t113, t267, fma(t112, t138 + t186, t111 * t265)));
+    let t28_f = fma(0.5, t279, fma(0.5, t278, fma(-t116, t262, t27_f)));
+    let t291 = fma(-0.5, t286, fma(0.5, t285, t28_f));
+    let t29_f = fma(-0.5, t283, fma(t112, t264, fma(-t113, t263, t114 * t261)));
+    let t292 = fma(-0.5, t289, t29_f);
+    let t30_f = fma(0.5, t284, fma(t111, t263, fma(-t112, t262, t116 * t261)));
+    let t293 = fma(0.5, t290, t30_f);
+    let t294 = fma(0.5, t286, fma(-0.5, t285, fma(0.5, t279, 0.5 * t278)));
+    let t295 = fma(-0.5, t283, 0.5 * t289);
+    let t296 = fma(-0.5, t290, 0.5 * t284);
+    let t297 = p.m4 + t261;
+    let t298 = t96 + t262;
+    let t299 = t97 + t263;
+    let t300 = t98 + t264;
+    let t301 = t99 + t265;
+    let t302 = t100 + t266;
+    let t303 = fma(p.m4, t101, t268);
+    let t304 = t104 + t269;
+    let t305 = t105 + (t147 + t197);
+    let t306 = fma(-2.0 * p.c4y, t104, fma(2.0, t106, 2.0 * dq1 * t94))
+        + (fma(-2.0 * t118, t146, fma(2.0, t148, fma(-2.0, t144, 2.0 * t109 * t126)))
+            + t201);
+    let t307 = fma(-p.c4y, t105, fma(-t93, t104, fma(-t86, t94, dq1 * t95))) + t270;
+    let t308 = fma(t88, t97, fma(dq1, t100, t86 * t99)) + t272;
+    let t309 = fma(t86, t98, fma(-dq1, t97, p.m4 * t87)) + t273;
+    let t310 = fma(dq1, t96, t274);
+    let t311 = fma(-t86, t96, p.m4 * t88)
+        + (fma(t108, t132, fma(-t86, t131, p.m5 * t88)) + t209);
+    let t312 = fma(t85, t297, t300);
+    let t313 = fma(t22, t297, -t298);
+    let t314 = t85 * t305;
+    let t315 = t22 * t303;
+    let t316 = t85 * t304;
+    let t317 = t22 * t309;
+    let t318 = t85 * t311;
+    let t319 = t85 * t310;
+    let t31_f = fma(-t91, t298, fma(t89, t300, fma(t48, t301, 0.5 * t306)));
+    let t32_f = fma(0.5, t317, fma(-0.5, t315, fma(0.5, t314, t31_f)));
+    let t320 = fma(-0.5, t318, t32_f);
+    let t321 = fma(t89, t297, fma(0.5, t311, 0.5 * t305));
+    let t33_f = fma(-0.5, t317, fma(-0.5, t315, fma(0.5, t314, 0.5 * t306)));
+    let t322 = fma(0.5, t318, t33_f);
+    let t323 = fma(-0.5, t311, 0.5 * t305);
+    let t324 = fma(-0.5, t303, 0.5 * t309);
+    let t325 = p.m3 + t297;
+    let t326 = t74 + t298;
+    let t327 = t75 + t299;
+    let t328 = t76 + t300;
+    let t329 = t77 + t301;
+    let t330 = t78 + t302;
+    let t331 = fma(p.m3, t79, t303);
+    let t332 = t82 + t304;
+    let t333 = t83 + t305;
+    let t334 = fma(-2.0 * p.c3y, t82, fma(2.0, t84, 2.0 * dq1 * t72)) + t306;
+    let t335 = fma(-p.c3y, t83, fma(-t71, t82, fma(-t64, t72, dq1 * t73))) + t307;
+    let t336 = fma(t66, t75, fma(dq1, t78, t64 * t77)) + t308;
+    let t337 = fma(t64, t76, fma(-dq1, t75, p.m3 * t65)) + t309;
+    let t338 = fma(dq1, t74, t310);
+    let t339 = fma(-t64, t74, p.m3 * t66) + t311;
+    let t340 = fma(t16, t325, -t326);
+    let t341 = t63 * t333;
+    let t342 = t16 * t331;
+    let t343 = t63 * t332;
+    let t344 = t16 * t337;
+    let t345 = t63 * t339;
+    let t346 = t63 * t338;
+    let t34_f = fma(-0.5, t344, fma(-0.5, t342, fma(0.5, t341, 0.5 * t334)));
+    let t347 = fma(0.5, t345, t34_f);
+    let t348 = fma(-0.5, t339, 0.5 * t333);
+    let t349 = t55 + t326;
+    let t350 = t61 + t333;
+    let t351 = fma(-p.c2y, t61, fma(-t52, t60, fma(-dq2, t53, dq1 * t54))) + t335;
+    let t352 = fma(dq1, t57, dq2 * t56) + t336;
+    let t353 = -dq2 * t55 + t339;
+    let t354 = t45 * (t60 + t332);
+    let t355 = t45 * fma(dq1, t55, t338);
+    let t356 = t48 * fma(t16, t327, t329);
+    let t357 = t48 * fma(t22, t299, t301);
+    let t358 = t48 * fma(-t107, t264, fma(t24, t266, t21 * (t135 + t183)));
+    let t359 = t48 * t210;
+    let t35_f = fma(t49, t349, fma(t48, t57 + t330, fma(-0.5, t352, 0.5 * t351)));
+    let t36_f = fma(t68, t326, fma(t48, t330, fma(-0.5, t336, 0.5 * t335)));
+    let t37_f = fma(t90, t298, fma(t48, t302, fma(-0.5, t308, 0.5 * t307)));
+    let t38_f = fma(t115, t262, fma(t113, t140 + t188, fma(t112, t267, t111 * t266)));
+    let t39_f = fma(0.5, t281, fma(0.5, t280, fma(-t114, t263, t38_f)));
+    let t40_f = fma(
+        fma(0.5, t319, fma(-0.5, t316, fma(-t89, t299, t37_f))),
         v[3],
         fma(
-            fma(-0.5, t556, fma(0.5, t555, fma(-0.5, t550, t87_f))),
+            fma(0.5, t346, fma(-0.5, t343, fma(-t67, t327, t36_f))),
             v[2],
             fma(
-                fma(-0.5, t579, fma(0.5, t578, fma(-0.5, t577, t84_f))),
+                fma(0.5, t355, fma(-0.5, t354, t35_f)),
                 v[1],
                 (0.5
                     * fma(
                         2.0 * p.m1,
-                        fma(t60, dq1 * t59, t59 * (-dq1 * t60)),
-                        fma(
-                            -2.0 * t75,
-                            t105,
-                            fma(2.0, t106, fma(-2.0, t100, 2.0 * t102)),
-                        )
-                            + (fma(
-                                -2.0 * t121,
-                                t151,
-                                fma(2.0, t152, fma(-2.0, t146, 2.0 * t148)),
-                            )
-                                + (fma(
-                                    -2.0 * t167,
-                                    t197,
-                                    fma(2.0, t198, fma(-2.0, t192, 2.0 * t194)),
-                                ) + t386)),
+                        fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
+                        fma(-2.0 * t52, t61, fma(-2.0 * dq2, t54, 2.0 * t62))
+                            + (fma(-2.0 * t71, t83, fma(-2.0 * t64, t73, 2.0 * t84))
+                                + (fma(-2.0 * t93, t105, fma(-2.0 * t86, t95, 2.0 * t106))
+                                    + t271)),
                     )) * v[0],
             ),
         ),
     );
-    let t96_f = fma(-0.5, t575, fma(0.5, t574, fma(0.5, t573, 0.5 * t572)));
-    let t97_f = fma(-0.5, t578, fma(0.5, t577, fma(-0.5, t576, t96_f)));
-    let t98_f = fma(
-        -0.5 * t11,
-        t570,
-        fma(
-            -0.5 * t62,
-            t568,
-            fma(
-                0.5 * t11,
-                t569,
-                0.5 * t12
-                    * (fma(-2.0 * t73, t103, fma(2.0, t106, fma(-2.0, t101, 2.0 * t100)))
-                        + t518),
-            ),
-        ),
-    );
-    let t99_f = fma(
-        0.5 * t12,
-        t570,
-        fma(
-            0.5 * t61,
-            t568,
-            fma(
-                0.5 * t11,
-                fma(-2.0 * t74, t104, fma(2.0, t106, fma(-2.0, t102, 2.0 * t101)))
-                    + t521,
-                0.5 * t12 * t569,
-            ),
-        ),
-    );
-    let t100_f = fma(
-        t70,
-        fma(t11, t564, t61 * t561),
-        fma(
-            t69,
-            fma(-t61, t563, fma(t62, t562, fma(t11, t567, t12 * t566))),
-            fma(
-                t68,
-                fma(t61, t564, fma(t11, t94 + t512, t12 * t565)),
-                t67 * fma(-t62, t564, fma(t11, t565, t12 * (t91 + t509))),
-            ),
-        ),
-    );
-    let t101_f = fma(
-        t12,
-        fma(-0.5 * t62, t571, t98_f),
-        fma(
-            t72,
-            fma(-t11, t562, t12 * t563),
-            fma(t71, fma(-t12, t564, t62 * t561), t100_f),
-        ),
-    );
-    let t102_f = fma(t118, t507, fma(t115, t511, fma(t68, t510, t67 * t509)));
-    let t103_f = fma(0.5, t534, fma(0.5, t533, fma(-t117, t508, t102_f)));
-    let t104_f = fma(0.5, t547, fma(-0.5, t540, fma(0.5, t539, t103_f)));
-    let t105_f = fma(t116, t508, fma(t115, t513, fma(t68, t512, t67 * t510)));
-    let t106_f = fma(0.5, t536, fma(0.5, t535, fma(-t118, t506, t105_f)));
-    let t107_f = fma(-0.5, t548, fma(-0.5, t542, fma(0.5, t541, t106_f)));
-    let t108_f = fma(0.5, t545, fma(t68, t508, fma(-t115, t507, t116 * t505)));
-    let t109_f = fma(-0.5, t546, fma(t115, t506, fma(-t67, t508, t117 * t505)));
-    let t110_f = fma(
-        fma(t62, t501, fma(t61, t500, t580 + t581)),
+    let t41_f = fma(-t69, t326, fma(t67, t328, fma(t48, t329, 0.5 * t334)));
+    let t42_f = fma(0.5, t344, fma(-0.5, t342, fma(0.5, t341, t41_f)));
+    let t43_f = fma(
+        fma(t45, t321, t320),
         v[3],
         fma(
-            fma(
-                t62,
-                fma(-0.5, t558, t109_f),
-                fma(
-                    t61,
-                    fma(0.5, t557, t108_f),
-                    fma(
-                        t11,
-                        fma(-0.5, t554, fma(0.5, t553, t107_f)),
-                        t12 * fma(-0.5, t552, fma(0.5, t551, t104_f)),
-                    ),
-                ),
-            ),
+            fma(t45, fma(t67, t325, fma(0.5, t339, 0.5 * t333)), fma(-0.5, t345, t42_f)),
             v[2],
             fma(
                 fma(
-                    t62,
-                    fma(-0.5 * t12, t568, 0.5 * t12 * t571),
+                    t45,
+                    fma(-0.5, t353, 0.5 * t350),
                     fma(
-                        t61,
-                        fma(-0.5 * t11, t571, 0.5 * t11 * t568),
-                        fma(t11, fma(0.5 * t61, t571, t99_f), t101_f),
+                        t50,
+                        -t349,
+                        fma(
+                            t48,
+                            t56 + t329,
+                            fma(
+                                0.5 * t45,
+                                t353,
+                                fma(
+                                    0.5 * t45,
+                                    t350,
+                                    0.5
+                                        * (fma(-2.0 * p.c2y, t60, fma(2.0, t62, 2.0 * dq1 * t53))
+                                            + t334),
+                                ),
+                            ),
+                        ),
                     ),
                 ),
                 v[1],
-                fma(0.5, t579, t97_f) * v[0],
+                fma(-0.5, t355, fma(-0.5, t354, fma(0.5, t352, 0.5 * t351))) * v[0],
             ),
         ),
     );
-    let t111_f = fma(-0.5, t544, fma(0.5, t543, fma(0.5, t538, 0.5 * t537)));
-    let t112_f = fma(-0.5, t555, fma(0.5, t550, fma(-0.5, t549, t111_f)));
-    let t113_f = fma(t71, t531, fma(t70, t530, fma(t69, t529, t586 + t587)));
-    let t114_f = fma(
-        t117,
-        t531,
-        fma(t116, t530, fma(t115, t529, t586 + t587 + t588 + t589)),
+    let t44_f = fma(
+        t63,
+        t348,
+        fma(t69, t340, fma(t67, fma(t63, t325, t328), t347 + t356)),
     );
-    let t115_f = fma(t108, t560, fma(t107, t559, fma(t118, t532, t114_f)));
-    let t116_f = fma(-0.5, t484, fma(t67, t444, fma(-t68, t443, t164 * t442)));
-    let t117_f = fma(
+    let t45_f = fma(
         fma(
-            t109,
-            fma(-0.5, t499, fma(0.5, t498, fma(0.5, t485, t116_f))),
-            fma(t108, t501, fma(t107, t500, t580 + t581)),
+            t16,
+            fma(t48, t299, fma(-0.5, t309, fma(-0.5, t303, t91 * t297))),
+            fma(t63, t321, t320),
         ),
         v[3],
         fma(
-            fma(
-                t109,
-                fma(
-                    0.5 * t11,
-                    t526,
-                    fma(-0.5 * t12, t527, fma(-0.5 * t11, t515, 0.5 * t12 * t516)),
-                ),
-                t115_f,
-            ),
+            fma(t16, fma(-0.5, t331, 0.5 * t337), t44_f),
             v[2],
             fma(
-                fma(t62, t560, fma(t61, t559, fma(t72, t532, t113_f) + t588 + t589)),
+                fma(t45, t348, fma(t50, t340, t347 + t356)),
                 v[1],
-                fma(0.5, t556, t112_f) * v[0],
+                fma(-0.5, t346, fma(-0.5, t343, fma(0.5, t336, 0.5 * t335))) * v[0],
             ),
         ),
     );
-    let t118_f = fma(-0.5, t481, fma(0.5, t480, fma(0.5, t475, 0.5 * t474)));
-    let t119_f = fma(-0.5, t494, fma(0.5, t489, fma(-0.5, t488, t118_f)));
-    let t120_f = fma(t71, t468, fma(t70, t467, fma(t69, t466, t590 + t591)));
-    let t121_f = fma(
-        t117,
-        t468,
-        fma(t116, t467, fma(t115, t466, t590 + t591 + t592 + t593)),
-    );
-    let t122_f = fma(t108, t503, fma(t107, t502, fma(t118, t469, t121_f)));
-    let t123_f = fma(
-        t163,
-        t468,
-        fma(t162, t467, fma(t161, t466, t590 + t591 + t592 + t593)),
-    );
-    let t124_f = fma(t154, t503, fma(t153, t502, fma(t164, t469, t123_f)));
-    let t125_f = fma(
-        fma(t155, t504, t124_f),
+    let t46_f = fma(t63, t323, fma(t69, t313, fma(t67, t312, t322 + t357)));
+    let t47_f = fma(t85, t323, fma(t91, t313, fma(t89, t312, t322 + t357)));
+    let t48_f = fma(
+        fma(t22, t324, t47_f),
         v[3],
         fma(
-            fma(t109, t504, t122_f),
+            fma(t16, t324, t46_f),
             v[2],
             fma(
-                fma(t62, t503, fma(t61, t502, fma(t72, t469, t120_f) + t592 + t593)),
+                fma(t45, t323, fma(t50, t313, t322 + t357)),
                 v[1],
-                fma(0.5, t495, t119_f) * v[0],
+                fma(-0.5, t319, fma(-0.5, t316, fma(0.5, t308, 0.5 * t307))) * v[0],
             ),
         ),
     );
-    let t126_f = fma(0.5, t410, fma(0.5, t405, fma(0.5, t404, 0.5 * t403)));
-    let t127_f = fma(0.5, t423, fma(-0.5, t422, fma(-0.5, t411, t126_f)));
-    let t128_f = fma(t71, t395, fma(t70, t394, fma(t69, t393, t594 + t595)));
-    let t129_f = fma(
-        t117,
-        t395,
-        fma(t116, t394, fma(t115, t393, t594 + t595 + t596 + t597)),
-    );
-    let t130_f = fma(t108, t440, fma(t107, t439, fma(t118, t396, t129_f)));
-    let t131_f = fma(
-        t163,
-        t395,
-        fma(t162, t394, fma(t161, t393, t594 + t595 + t596 + t597)),
-    );
-    let t132_f = fma(t154, t440, fma(t153, t439, fma(t164, t396, t131_f)));
-    let t133_f = fma(t199, t359, fma(t37, t358, fma(t34, t357, t31 * t356)));
-    let t134_f = fma(
-        fma(t155, t441, t132_f),
+    let t49_f = fma(-0.5, t287, fma(0.5, t282, fma(0.5, t281, 0.5 * t280)));
+    let t50_f = fma(t69, t277, fma(t68, t276, fma(t67, t275, t294 + t358)));
+    let t51_f = fma(t91, t277, fma(t90, t276, fma(t89, t275, t294 + t358)));
+    let t52_f = fma(t163, t180, fma(t160, t185, fma(t159, t184, t158 * t183)));
+    let t53_f = fma(0.5, t215, fma(0.5, t214, fma(-t162, t181, t52_f)));
+    let t54_f = fma(-0.5, t224, fma(0.5, t223, fma(0.5, t216, t53_f)));
+    let t55_f = fma(0.5, t241, fma(-0.5, t236, fma(0.5, t235, t54_f)));
+    let t56_f = fma(-0.5, t231, fma(t160, t179, fma(-t158, t181, p.m6 * t162)));
+    let t57_f = fma(
+        fma(t22, t296, fma(t85, t295, t51_f)),
         v[3],
         fma(
-            fma(t109, t441, t130_f),
+            fma(t16, t296, fma(t63, t295, t50_f)),
             v[2],
             fma(
-                fma(t62, t440, fma(t61, t439, fma(t72, t396, t128_f) + t596 + t597)),
+                fma(t45, t295, fma(t50, t277, fma(t49, t276, t294 + t358))),
                 v[1],
-                fma(0.5, t429, fma(-0.5, t428, t127_f)) * v[0],
+                fma(0.5, t288, t49_f) * v[0],
             ),
         ),
     );
-    let t135_f = fma(t71, t315, fma(t70, t314, fma(t69, t313, t598 + t599)));
-    let t136_f = fma(
-        t117,
-        t315,
-        fma(t116, t314, fma(t115, t313, t598 + t599 + t600 + t601)),
+    let t58_f = fma(t69, t213, fma(t68, t212, fma(t67, t211, t257 + t359)));
+    let t59_f = fma(t91, t213, fma(t90, t212, fma(t89, t211, t257 + t359)));
+    let t60_f = fma(t149, t181, fma(t31, t187, fma(t29, t186, t26 * t184)));
+    let t61_f = fma(t150, t179, fma(t31, t188, fma(t29, t187, t26 * t185)));
+    let t62_f = fma(0.5, t223, fma(0.5, t216, fma(0.5, t215, 0.5 * t214)));
+    let t63_f = fma(0.5, t236, fma(-0.5, t235, fma(-0.5, t224, t62_f)));
+    let t64_f = fma(
+        t114,
+        t211,
+        fma(
+            t113,
+            fma(-t149, t180, t61_f),
+            fma(t112, fma(-t151, t179, t60_f), t111 * t210),
+        ),
     );
-    let t137_f = fma(t108, t366, fma(t107, t365, fma(t118, t316, t136_f)));
-    let t138_f = fma(
-        t163,
-        t315,
-        fma(t162, t314, fma(t161, t313, t598 + t599 + t600 + t601)),
+    let t65_f = fma(
+        t21,
+        fma(0.5, t242, fma(-0.5, t241, t63_f)),
+        fma(t116, t213, fma(t115, t212, t64_f)),
     );
-    let t139_f = fma(t154, t366, fma(t153, t365, fma(t164, t316, t138_f)));
-    let t140_f = fma(t211, t314, fma(t210, t313, fma(t209, t312, t208 * t311)));
-    let t141_f = fma(t31, t362, fma(t213, t316, fma(t212, t315, t140_f)));
-    let t142_f = fma(t199, t365, fma(t37, t364, fma(t34, t363, t141_f)));
-    let t143_f = fma(
-        fma(t155, t367, t139_f),
+    let t66_f = fma(
+        fma(t22, t260, fma(t85, t259, t59_f)),
         v[3],
         fma(
-            fma(t109, t367, t137_f),
+            fma(t16, t260, fma(t63, t259, t58_f)),
             v[2],
             fma(
-                fma(t62, t366, fma(t61, t365, fma(t72, t316, t135_f) + t600 + t601)),
+                fma(t45, t259, fma(t50, t213, fma(t49, t212, t257 + t359))),
                 v[1],
-                t364 * v[0],
+                t258 * v[0],
             ),
         ),
     );
     [
-        fma(t358, v[5], fma(fma(-0.5, t429, t94_f), v[4], t95_f)),
         fma(
-            fma(t62, t360, fma(t61, t359, t584 + t585)),
+            t254,
             v[5],
-            fma(fma(t62, t437, fma(t61, t436, t582 + t583)), v[4], t110_f),
+            fma(fma(-0.5, t288, fma(0.5, t287, fma(0.5, t282, t39_f))), v[4], t40_f),
+        ),
+        fma(fma(t45, t255, t253), v[5], fma(fma(t45, t292, t291), v[4], t43_f)),
+        fma(
+            fma(t16, t256, fma(t63, t255, t253)),
+            v[5],
+            fma(fma(t16, t293, fma(t63, t292, t291)), v[4], t45_f),
         ),
         fma(
-            fma(t109, t361, fma(t108, t360, fma(t107, t359, t584 + t585))),
+            fma(t22, t256, fma(t85, t255, t253)),
             v[5],
+            fma(fma(t22, t293, fma(t85, t292, t291)), v[4], t48_f),
+        ),
+        fma(
             fma(
-                fma(t109, t438, fma(t108, t437, fma(t107, t436, t582 + t583))),
-                v[4],
-                t117_f,
+                t107,
+                fma(-0.5, t250, fma(0.5, t249, fma(0.5, t232, t56_f))),
+                fma(t24, t254, t21 * fma(-0.5, t242, t55_f)),
             ),
-        ),
-        fma(
-            fma(t155, t361, fma(t154, t360, fma(t153, t359, t584 + t585))),
-            v[5],
-            fma(
-                fma(t155, t438, fma(t154, t437, fma(t153, t436, t582 + t583))),
-                v[4],
-                t125_f,
-            ),
-        ),
-        fma(
-            fma(t201, t361, fma(t200, t360, t133_f)),
             v[5],
             fma(
                 dq6
                     * fma(
-                        0.5 * t10,
-                        fma(-2.0 * t10, t58, t9 * t57),
-                        0.5 * t9 * fma(2.0 * t9, t58, t10 * t57),
+                        0.5 * t8,
+                        fma(-2.0 * t8, t44, t7 * t43),
+                        0.5 * t7 * fma(2.0 * t7, t44, t8 * t43),
                     ),
                 v[4],
-                t134_f,
+                t57_f,
             ),
         ),
-        fma(fma(t201, t367, fma(t200, t366, t142_f)), v[4], t143_f),
+        fma(
+            fma(
+                t107,
+                fma(0.5, t250, fma(-0.5, t249, fma(-0.5, t231, 0.5 * t232))),
+                fma(t24, t258, t65_f),
+            ),
+            v[4],
+            t66_f,
+        ),
     ]
 }
 /// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
 pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
-    let q1 = q[0];
     let q2 = q[1];
     let q3 = q[2];
     let q4 = q[3];
     let q5 = q[4];
     let q6 = q[5];
-    let t0 = q1.sin();
-    let t1 = q2.cos();
-    let t2 = q2.sin();
-    let t3 = q3.cos();
-    let t4 = q3.sin();
-    let t5 = q4.cos();
-    let t6 = q4.sin();
-    let t7 = q5.cos();
-    let t8 = q5.sin();
-    let t9 = q6.cos();
-    let t10 = q6.sin();
-    let t11 = q1.cos();
-    let t12 = -t0;
-    let t13 = t0;
-    let t14 = t1 * t11;
-    let t15 = t2 * t11;
-    let t16 = t1 * t13;
-    let t17 = t2 * t13;
-    let t18 = -t2;
-    let t19 = t1;
-    let t20 = p.o1z + p.o2z;
-    let t21 = fma(-t4, t15, t3 * t14);
-    let t22 = fma(t3, t15, t4 * t14);
-    let t23 = p.o3x * t14;
-    let t24 = fma(-t4, t17, t3 * t16);
-    let t25 = fma(t3, t17, t4 * t16);
-    let t26 = p.o3x * t16;
-    let t27 = fma(-t4, t19, t3 * t18);
-    let t28 = fma(t3, t19, t4 * t18);
-    let t29 = fma(p.o3x, t18, t20);
-    let t30 = fma(-t6, t22, t5 * t21);
-    let t31 = fma(t5, t22, t6 * t21);
-    let t32 = fma(p.o4z, t22, fma(p.o4x, t21, t23));
-    let t33 = fma(-t6, t25, t5 * t24);
-    let t34 = fma(t5, t25, t6 * t24);
-    let t35 = fma(p.o4z, t25, fma(p.o4x, t24, t26));
-    let t36 = fma(-t6, t28, t5 * t27);
-    let t37 = fma(t5, t28, t6 * t27);
-    let t38 = fma(p.o4z, t28, fma(p.o4x, t27, t29));
-    let t39 = fma(t8, t12, t7 * t30);
-    let t40 = fma(-t8, t30, t7 * t12);
-    let t41 = fma(p.o5x, t30, t32);
-    let t42 = fma(t8, t11, t7 * t33);
-    let t43 = fma(-t8, t33, t7 * t11);
-    let t44 = fma(p.o5x, t33, t35);
-    let t45 = t7 * t36;
-    let t46 = -t8 * t36;
-    let t47 = fma(p.o5x, t36, t38);
-    let t48 = fma(t10, t31, t9 * t40);
-    let t49 = fma(-t10, t40, t9 * t31);
-    let t50 = fma(p.o6x, t39, t41);
-    let t51 = fma(t10, t34, t9 * t43);
-    let t52 = fma(-t10, t43, t9 * t34);
-    let t53 = fma(p.o6x, t42, t44);
-    let t54 = fma(t10, t37, t9 * t46);
-    let t55 = fma(-t10, t46, t9 * t37);
-    let t56 = fma(p.o6x, t45, t47);
-    let t57 = fma(p.c1y, t12, p.c1x * t11);
-    let t58 = fma(p.c1y, t11, p.c1x * t13);
-    let t59 = p.o1z + p.c1z;
-    let t60 = -t11 * t20;
-    let t61 = t12 * t20;
-    let t62 = fma(p.c2z, t15, fma(p.c2y, t12, p.c2x * t14));
-    let t63 = fma(p.c2z, t17, fma(p.c2y, t11, p.c2x * t16));
-    let t64 = fma(p.c2z, t19, fma(p.c2x, t18, t20));
-    let t65 = fma(p.i2xz, t15, fma(p.i2xy, t12, p.i2xx * t14));
-    let t66 = fma(p.i2yz, t15, fma(p.i2yy, t12, p.i2xy * t14));
-    let t67 = fma(p.i2zz, t15, fma(p.i2yz, t12, p.i2xz * t14));
-    let t68 = fma(p.i2xz, t17, fma(p.i2xy, t11, p.i2xx * t16));
-    let t69 = fma(p.i2zz, t17, fma(p.i2yz, t11, p.i2xz * t16));
-    let t70 = p.m2 * t62;
-    let t71 = p.m2 * t63;
-    let t72 = p.m2 * t64;
-    let t73 = p.m2 * fma(t64, t64, fma(t63, t63, t62 * t62));
-    let t74 = -t11 * t29;
-    let t75 = t12 * t29;
-    let t76 = fma(-t12, t26, t11 * t23);
-    let t77 = fma(p.c3z, t22, fma(p.c3y, t12, fma(p.c3x, t21, t23)));
-    let t78 = fma(p.c3z, t25, fma(p.c3y, t11, fma(p.c3x, t24, t26)));
-    let t79 = fma(p.c3z, t28, fma(p.c3x, t27, t29));
-    let t80 = fma(p.i3xz, t22, fma(p.i3xy, t12, p.i3xx * t21));
-    let t81 = fma(p.i3yz, t22, fma(p.i3yy, t12, p.i3xy * t21));
-    let t82 = fma(p.i3zz, t22, fma(p.i3yz, t12, p.i3xz * t21));
-    let t83 = fma(p.i3xz, t25, fma(p.i3xy, t11, p.i3xx * t24));
-    let t84 = fma(p.i3zz, t25, fma(p.i3yz, t11, p.i3xz * t24));
-    let t85 = p.m3 * t77;
-    let t86 = p.m3 * t78;
-    let t87 = p.m3 * t79;
-    let t88 = p.m3 * fma(t79, t79, fma(t78, t78, t77 * t77));
-    let t89 = -t11 * t38;
-    let t90 = t12 * t38;
-    let t91 = fma(-t12, t35, t11 * t32);
-    let t92 = fma(p.c4z, t31, fma(p.c4y, t12, fma(p.c4x, t30, t32)));
-    let t93 = fma(p.c4z, t34, fma(p.c4y, t11, fma(p.c4x, t33, t35)));
-    let t94 = fma(p.c4z, t37, fma(p.c4x, t36, t38));
-    let t95 = fma(p.i4xz, t31, fma(p.i4xy, t12, p.i4xx * t30));
-    let t96 = fma(p.i4yz, t31, fma(p.i4yy, t12, p.i4xy * t30));
-    let t97 = fma(p.i4zz, t31, fma(p.i4yz, t12, p.i4xz * t30));
-    let t98 = fma(p.i4xz, t34, fma(p.i4xy, t11, p.i4xx * t33));
-    let t99 = fma(p.i4zz, t34, fma(p.i4yz, t11, p.i4xz * t33));
-    let t100 = p.m4 * t92;
-    let t101 = p.m4 * t93;
-    let t102 = p.m4 * t94;
-    let t103 = p.m4 * fma(t94, t94, fma(t93, t93, t92 * t92));
-    let t104 = fma(-t34, t47, t37 * t44);
-    let t105 = fma(-t37, t41, t31 * t47);
-    let t106 = fma(-t31, t44, t34 * t41);
-    let t107 = fma(p.c5z, t31, fma(p.c5x, t39, t41));
-    let t108 = fma(p.c5z, t34, fma(p.c5x, t42, t44));
-    let t109 = fma(p.c5z, t37, fma(p.c5x, t45, t47));
-    let t110 = fma(p.i5xz, t31, fma(p.i5xy, t40, p.i5xx * t39));
-    let t111 = fma(p.i5yz, t31, fma(p.i5yy, t40, p.i5xy * t39));
-    let t112 = fma(p.i5zz, t31, fma(p.i5yz, t40, p.i5xz * t39));
-    let t113 = fma(p.i5xz, t34, fma(p.i5xy, t43, p.i5xx * t42));
-    let t114 = fma(p.i5yz, t34, fma(p.i5yy, t43, p.i5xy * t42));
-    let t115 = fma(p.i5zz, t34, fma(p.i5yz, t43, p.i5xz * t42));
-    let t116 = p.m5 * t107;
-    let t117 = p.m5 * t108;
-    let t118 = p.m5 * t109;
-    let t119 = p.m5 * fma(t109, t109, fma(t108, t108, t107 * t107));
-    let t120 = fma(-t42, t56, t45 * t53);
-    let t121 = fma(-t45, t50, t39 * t56);
-    let t122 = fma(-t39, t53, t42 * t50);
-    let t123 = fma(p.c6z, t49, fma(p.c6y, t48, fma(p.c6x, t39, t50)));
-    let t124 = fma(p.c6z, t52, fma(p.c6y, t51, fma(p.c6x, t42, t53)));
-    let t125 = fma(p.c6z, t55, fma(p.c6y, t54, fma(p.c6x, t45, t56)));
-    let t126 = fma(p.i6xz, t49, fma(p.i6xy, t48, p.i6xx * t39));
-    let t127 = fma(p.i6yz, t49, fma(p.i6yy, t48, p.i6xy * t39));
-    let t128 = fma(p.i6zz, t49, fma(p.i6yz, t48, p.i6xz * t39));
-    let t129 = fma(p.i6xz, t52, fma(p.i6xy, t51, p.i6xx * t42));
-    let t130 = fma(p.i6yz, t52, fma(p.i6yy, t51, p.i6xy * t42));
-    let t131 = fma(p.i6zz, t52, fma(p.i6yz, t51, p.i6xz * t42));
-    let t132 = p.m6 * t123;
-    let t133 = p.m6 * t124;
-    let t134 = p.m6 * t125;
-    let t135 = p.m6 * fma(t125, t125, fma(t124, t124, t123 * t123));
-    let t136 = fma(-t123, t132, fma(t49, t128, fma(t48, t127, t39 * t126))) + t135;
-    let t137 = fma(-t124, t132, fma(t52, t128, fma(t51, t127, t42 * t126)));
-    let t138 = fma(-t125, t132, fma(t55, t128, fma(t54, t127, t45 * t126)));
-    let t139 = fma(-t124, t133, fma(t52, t131, fma(t51, t130, t42 * t129)) + t135);
-    let t140 = fma(-t125, t133, fma(t55, t131, fma(t54, t130, t45 * t129)));
+    let t0 = q2.sin();
+    let t1 = q3.cos();
+    let t2 = q3.sin();
+    let t3 = q4.cos();
+    let t4 = q4.sin();
+    let t5 = q5.cos();
+    let t6 = q5.sin();
+    let t7 = q6.cos();
+    let t8 = q6.sin();
+    let t9 = q2.cos();
+    let t10 = t0;
+    let t11 = -t0;
+    let t12 = t1 * t9;
+    let t13 = t2 * t9;
+    let t14 = fma(-t2, t10, t12);
+    let t15 = fma(t1, t10, t13);
+    let t16 = p.o3x * t9;
+    let t17 = fma(t1, t11, -t13);
+    let t18 = fma(t2, t11, t12);
+    let t19 = fma(p.o3x, t11, p.o2z);
+    let t20 = fma(-t4, t15, t3 * t14);
+    let t21 = fma(t3, t15, t4 * t14);
+    let t22 = fma(p.o4z, t15, fma(p.o4x, t14, t16));
+    let t23 = fma(-t4, t18, t3 * t17);
+    let t24 = fma(t3, t18, t4 * t17);
+    let t25 = fma(p.o4z, t18, fma(p.o4x, t17, t19));
+    let t26 = t5 * t20;
+    let t27 = -t6 * t20;
+    let t28 = fma(p.o5x, t20, t22);
+    let t29 = t6;
+    let t30 = t5;
+    let t31 = t5 * t23;
+    let t32 = -t6 * t23;
+    let t33 = fma(p.o5x, t23, t25);
+    let t34 = fma(t8, t21, t7 * t27);
+    let t35 = fma(-t8, t27, t7 * t21);
+    let t36 = fma(p.o6x, t26, t28);
+    let t37 = t7 * t30;
+    let t38 = -t8 * t30;
+    let t39 = p.o6x * t29;
+    let t40 = fma(t8, t24, t7 * t32);
+    let t41 = fma(-t8, t32, t7 * t24);
+    let t42 = fma(p.o6x, t31, t33);
+    let t43 = -p.o2z;
+    let t44 = fma(p.c2z, t10, p.c2x * t9);
+    let t45 = fma(p.c2z, t9, fma(p.c2x, t11, p.o2z));
+    let t46 = p.m2 * p.c2y;
+    let t47 = p.m2 * t45;
+    let t48 = p.m2 * fma(t45, t45, fma(t44, t44, p.c2y * p.c2y));
+    let t49 = -t19;
+    let t50 = fma(p.c3z, t15, fma(p.c3x, t14, t16));
+    let t51 = fma(p.c3z, t18, fma(p.c3x, t17, t19));
+    let t52 = p.m3 * p.c3y;
+    let t53 = p.m3 * t51;
+    let t54 = p.m3 * fma(t51, t51, fma(t50, t50, p.c3y * p.c3y));
+    let t55 = -t25;
+    let t56 = fma(p.c4z, t21, fma(p.c4x, t20, t22));
+    let t57 = fma(p.c4z, t24, fma(p.c4x, t23, t25));
+    let t58 = p.m4 * p.c4y;
+    let t59 = p.m4 * t57;
+    let t60 = p.m4 * fma(t57, t57, fma(t56, t56, p.c4y * p.c4y));
+    let t61 = fma(-t24, t28, t21 * t33);
+    let t62 = fma(p.c5z, t21, fma(p.c5x, t26, t28));
+    let t63 = p.c5x * t29;
+    let t64 = fma(p.c5z, t24, fma(p.c5x, t31, t33));
+    let t65 = fma(p.i5xz, t21, fma(p.i5xy, t27, p.i5xx * t26));
+    let t66 = fma(p.i5yz, t21, fma(p.i5yy, t27, p.i5xy * t26));
+    let t67 = fma(p.i5zz, t21, fma(p.i5yz, t27, p.i5xz * t26));
+    let t68 = fma(p.i5xy, t30, p.i5xx * t29);
+    let t69 = fma(p.i5yy, t30, p.i5xy * t29);
+    let t70 = p.m5 * t62;
+    let t71 = p.m5 * t63;
+    let t72 = p.m5 * t64;
+    let t73 = p.m5 * fma(t64, t64, fma(t63, t63, t62 * t62));
+    let t74 = fma(-t29, t42, t31 * t39);
+    let t75 = fma(-t31, t36, t26 * t42);
+    let t76 = fma(-t26, t39, t29 * t36);
+    let t77 = fma(p.c6z, t35, fma(p.c6y, t34, fma(p.c6x, t26, t36)));
+    let t78 = fma(p.c6z, t38, fma(p.c6y, t37, fma(p.c6x, t29, t39)));
+    let t79 = fma(p.c6z, t41, fma(p.c6y, t40, fma(p.c6x, t31, t42)));
+    let t80 = fma(p.i6xz, t35, fma(p.i6xy, t34, p.i6xx * t26));
+    let t81 = fma(p.i6yz, t35, fma(p.i6yy, t34, p.i6xy * t26));
+    let t82 = fma(p.i6zz, t35, fma(p.i6yz, t34, p.i6xz * t26));
+    let t83 = fma(p.i6xz, t38, fma(p.i6xy, t37, p.i6xx * t29));
+    let t84 = fma(p.i6yz, t38, fma(p.i6yy, t37, p.i6xy * t29));
+    let t85 = fma(p.i6zz, t38, fma(p.i6yz, t37, p.i6xz * t29));
+    let t86 = p.m6 * t77;
+    let t87 = p.m6 * t78;
+    let t88 = p.m6 * t79;
+    let t89 = p.m6 * fma(t79, t79, fma(t78, t78, t77 * t77));
+    let t90 = fma(-t77, t86, fma(t35, t82, fma(t34, t81, t26 * t80))) + t89;
+    let t91 = fma(-t78, t86, fma(t38, t82, fma(t37, t81, t29 * t80)));
+    let t92 = fma(-t79, t86, fma(t41, t82, fma(t40, t81, t31 * t80)));
+    let t93 = fma(-t78, t87, fma(t38, t85, fma(t37, t84, t29 * t83)) + t89);
+    let t94 = fma(-t79, t87, fma(t41, t85, fma(t40, t84, t31 * t83)));
+    let t95 = fma(
+        -t79,
+        t88,
+        fma(
+            t41,
+            fma(p.i6zz, t41, fma(p.i6yz, t40, p.i6xz * t31)),
+            fma(
+                t40,
+                fma(p.i6yz, t41, fma(p.i6yy, t40, p.i6xy * t31)),
+                t31 * fma(p.i6xz, t41, fma(p.i6xy, t40, p.i6xx * t31)),
+            ),
+        ) + t89,
+    );
+    let t0_f = fma(t74, t88, fma(t31, t94, fma(t29, t93, t26 * t91)));
+    let t96 = fma(-t76, t86, t0_f);
+    let t1_f = fma(t75, t86, fma(t31, t95, fma(t29, t94, t26 * t92)));
+    let t97 = fma(-t74, t87, t1_f);
+    let t98 = fma(t29, t88, fma(-t31, t87, p.m6 * t74));
+    let t99 = fma(t26, t87, fma(-t29, t86, p.m6 * t76));
+    let t100 = p.m5 + p.m6;
+    let t101 = t70 + t86;
+    let t102 = t71 + t87;
+    let t103 = t72 + t88;
+    let t104 = fma(-t64, t70, fma(t24, t67, fma(t32, t66, t31 * t65))) + t92;
+    let t105 = fma(
+        -t64,
+        t71,
+        fma(t24, fma(p.i5yz, t30, p.i5xz * t29), fma(t32, t69, t31 * t68)),
+    ) + t94;
+    let t106 = fma(
+        -t64,
+        t72,
+        fma(
+            t24,
+            fma(p.i5zz, t24, fma(p.i5yz, t32, p.i5xz * t31)),
+            fma(
+                t32,
+                fma(p.i5yz, t24, fma(p.i5yy, t32, p.i5xy * t31)),
+                t31 * fma(p.i5xz, t24, fma(p.i5xy, t32, p.i5xx * t31)),
+            ),
+        ) + t73,
+    ) + t95;
+    let t107 = fma(t24, t105, t21 * (fma(-t63, t70, fma(t30, t66, t29 * t65)) + t91));
+    let t108 = fma(t61, t101, fma(t24, t106, t21 * t104));
+    let t109 = -t24 * t102;
+    let t110 = t21 * t102;
+    let t111 = p.m4 + t100;
+    let t112 = fma(p.m4, t56, t101);
+    let t113 = t58 + t102;
+    let t114 = t59 + t103;
+    let t115 = fma(-p.c4y, t58, p.i4yy + t60)
+        + (fma(-t63, t71, fma(t30, t69, t29 * t68) + t73) + t93);
+    let t116 = fma(-t57, t58, fma(p.i4yz, t24, p.i4xy * t23)) + t105;
+    let t117 = fma(-t22, t112, fma(t55, t114, t115));
+    let t118 = fma(-t55, t113, t116);
+    let t119 = fma(t55, t111, t114);
+    let t120 = fma(t22, t111, -t112);
+    let t121 = p.m3 + t111;
+    let t122 = fma(p.m3, t50, t112);
+    let t123 = t52 + t113;
+    let t124 = t53 + t114;
+    let t125 = fma(-p.c3y, t52, p.i3yy + t54) + t115;
+    let t126 = fma(-t51, t52, fma(p.i3yz, t18, p.i3xy * t17)) + t116;
+    let t127 = fma(-t16, t122, fma(t49, t124, t125));
+    let t128 = fma(-t49, t123, t126);
+    let t129 = fma(t49, t121, t124);
+    let t130 = t47 + t124;
+    let t131 = fma(
+        -t43,
+        t46 + t123,
+        fma(-t45, t46, fma(p.i2yz, t9, p.i2xy * t11)) + t126,
+    );
+    let t132 = fma(t43, t129, t127);
+    let t133 = fma(t43, t119, t117);
+    let t134 = fma(t43, t109, t107);
+    let t135 = fma(t43, t98, t96);
+    let t136 = fma(t16, t120, fma(t49, t119, t117));
+    let t137 = fma(t16, t110, fma(t49, t109, t107));
+    let t138 = fma(t16, t99, fma(t49, t98, t96));
+    let t139 = fma(t22, t110, fma(t55, t109, t107));
+    let t140 = fma(t22, t99, fma(t55, t98, t96));
+    let t2_f = fma(t76, t87, fma(t31, t92, fma(t29, t91, t26 * t90)));
     let t141 = fma(
-        -t125,
-        t134,
-        fma(
-            t55,
-            fma(p.i6zz, t55, fma(p.i6yz, t54, p.i6xz * t45)),
-            fma(
-                t54,
-                fma(p.i6yz, t55, fma(p.i6yy, t54, p.i6xy * t45)),
-                t45 * fma(p.i6xz, t55, fma(p.i6xy, t54, p.i6xx * t45)),
-            ),
-        ) + t135,
+        t61,
+        fma(t31, t86, fma(-t26, t88, p.m6 * t75)),
+        fma(t24, t97, t21 * fma(-t75, t88, t2_f)),
     );
-    let t0_f = fma(t122, t133, fma(t45, t138, fma(t42, t137, t39 * t136)));
-    let t142 = fma(-t121, t134, t0_f);
-    let t1_f = fma(t120, t134, fma(t45, t140, fma(t42, t139, t39 * t137)));
-    let t143 = fma(-t122, t132, t1_f);
-    let t2_f = fma(t121, t132, fma(t45, t141, fma(t42, t140, t39 * t138)));
-    let t144 = fma(-t120, t133, t2_f);
-    let t145 = fma(t42, t134, fma(-t45, t133, p.m6 * t120));
-    let t146 = fma(t45, t132, fma(-t39, t134, p.m6 * t121));
-    let t147 = fma(t39, t133, fma(-t42, t132, p.m6 * t122));
-    let t148 = p.m5 + p.m6;
-    let t149 = t116 + t132;
-    let t150 = t117 + t133;
-    let t151 = t118 + t134;
-    let t152 = fma(-t107, t116, fma(t31, t112, fma(t40, t111, t39 * t110))) + t119
-        + t136;
-    let t153 = fma(-t108, t116, fma(t34, t112, fma(t43, t111, t42 * t110))) + t137;
-    let t154 = fma(-t109, t116, fma(t37, t112, fma(t46, t111, t45 * t110))) + t138;
-    let t155 = fma(-t108, t117, fma(t34, t115, fma(t43, t114, t42 * t113)) + t119)
-        + t139;
-    let t156 = fma(-t109, t117, fma(t37, t115, fma(t46, t114, t45 * t113))) + t140;
-    let t157 = fma(
-        -t109,
+    let t3_f = fma(
         t118,
-        fma(
-            t37,
-            fma(p.i5zz, t37, fma(p.i5yz, t46, p.i5xz * t45)),
-            fma(
-                t46,
-                fma(p.i5yz, t37, fma(p.i5yy, t46, p.i5xy * t45)),
-                t45 * fma(p.i5xz, t37, fma(p.i5xy, t46, p.i5xx * t45)),
-            ),
-        ) + t119,
-    ) + t141;
-    let t3_f = fma(t106, t150, fma(t37, t154, fma(t34, t153, t31 * t152)));
-    let t158 = fma(-t105, t151, t3_f);
-    let t4_f = fma(t104, t151, fma(t37, t156, fma(t34, t155, t31 * t153)));
-    let t159 = fma(-t106, t149, t4_f);
-    let t5_f = fma(t105, t149, fma(t37, t157, fma(t34, t156, t31 * t154)));
-    let t160 = fma(-t104, t150, t5_f);
-    let t161 = fma(t34, t151, fma(-t37, t150, t104 * t148));
-    let t162 = fma(t37, t149, fma(-t31, t151, t105 * t148));
-    let t163 = fma(t31, t150, fma(-t34, t149, t106 * t148));
-    let t164 = p.m4 + t148;
-    let t165 = t100 + t149;
-    let t166 = t101 + t150;
-    let t167 = t102 + t151;
-    let t168 = fma(-t92, t100, fma(t31, t97, fma(t12, t96, t30 * t95))) + t103 + t152;
-    let t169 = fma(-t93, t100, fma(t34, t97, fma(t11, t96, t33 * t95))) + t153;
-    let t170 = fma(-t94, t100, fma(t37, t97, t36 * t95)) + t154;
-    let t171 = fma(
-        -t93,
-        t101,
-        fma(
-            t34,
-            t99,
-            fma(t11, fma(p.i4yz, t34, fma(p.i4yy, t11, p.i4xy * t33)), t33 * t98),
-        ) + t103,
-    ) + t155;
-    let t172 = fma(-t94, t101, fma(t37, t99, t36 * t98)) + t156;
-    let t173 = fma(-t89, t166, fma(t90, t165, fma(t11, t172, t12 * t170)));
-    let t174 = fma(t11, t167, t89 * t164);
-    let t175 = fma(-t12, t167, t90 * t164);
-    let t176 = fma(t12, t166, fma(-t11, t165, t91 * t164));
-    let t177 = p.m3 + t164;
-    let t178 = t85 + t165;
-    let t179 = t86 + t166;
-    let t180 = t87 + t167;
-    let t181 = fma(-t77, t85, fma(t22, t82, fma(t12, t81, t21 * t80))) + t88 + t168;
-    let t182 = fma(-t78, t85, fma(t25, t82, fma(t11, t81, t24 * t80))) + t169;
-    let t183 = fma(-t79, t85, fma(t28, t82, t27 * t80)) + t170;
-    let t184 = fma(
-        -t78,
-        t86,
-        fma(
-            t25,
-            t84,
-            fma(t11, fma(p.i3yz, t25, fma(p.i3yy, t11, p.i3xy * t24)), t24 * t83),
-        ) + t88,
-    ) + t171;
-    let t185 = fma(-t79, t86, fma(t28, t84, t27 * t83)) + t172;
-    let t186 = fma(-t74, t179, fma(t75, t178, fma(t11, t185, t12 * t183)));
-    let t187 = fma(t11, t180, t74 * t177);
-    let t188 = fma(-t12, t180, t75 * t177);
-    let t189 = p.m2 + t177;
-    let t190 = t72 + t180;
-    let t191 = fma(-t63, t70, fma(t17, t67, fma(t11, t66, t16 * t65))) + t182;
-    let t192 = fma(
-        -t60,
-        t71 + t179,
-        fma(
-            t61,
-            t70 + t178,
-            fma(
-                t11,
-                fma(-t64, t71, fma(t19, t69, t18 * t68)) + t185,
-                t12 * (fma(-t64, t70, fma(t19, t67, t18 * t65)) + t183),
-            ),
-        ),
-    );
-    let t193 = t12 * fma(-t75, t180, fma(t76, t179, fma(t11, t182, t12 * t181)));
-    let t194 = t11 * fma(-t76, t178, fma(t74, t180, fma(t11, t184, t12 * t182)));
-    let t195 = fma(t61, t188, fma(t60, t187, t193 + t194));
-    let t196 = t12 * fma(-t90, t167, fma(t91, t166, fma(t11, t169, t12 * t168)));
-    let t197 = t11 * fma(-t91, t165, fma(t89, t167, fma(t11, t171, t12 * t169)));
-    let t198 = fma(t61, t175, fma(t60, t174, t196 + t197));
-    let t199 = t12 * t158;
-    let t200 = t11 * t159;
-    let t201 = fma(t61, t162, fma(t60, t161, t199 + t200));
-    let t202 = t12 * t142;
-    let t203 = t11 * t143;
-    let t204 = fma(t61, t146, fma(t60, t145, t202 + t203));
-    let t205 = fma(t76, t176, fma(t75, t175, fma(t74, t174, t196 + t197)));
-    let t206 = fma(t76, t163, fma(t75, t162, fma(t74, t161, t199 + t200)));
-    let t207 = fma(t76, t147, fma(t75, t146, fma(t74, t145, t202 + t203)));
-    let t208 = fma(t91, t163, fma(t90, t162, fma(t89, t161, t199 + t200)));
-    let t209 = fma(t91, t147, fma(t90, t146, fma(t89, t145, t202 + t203)));
-    let t6_f = fma(t104, t145, fma(t37, t144, fma(t34, t143, t31 * t142)));
-    let t210 = fma(t106, t147, fma(t105, t146, t6_f));
-    let t7_f = fma(
-        t173,
         v[3],
         fma(
-            t186,
+            t128,
             v[2],
             fma(
-                t192,
+                t131,
                 v[1],
                 (fma(
-                    -t59,
-                    p.m1 * t59,
-                    fma(p.m1, fma(t59, t59, fma(t58, t58, t57 * t57)), p.i1zz),
+                    -p.c1z,
+                    p.m1 * p.c1z,
+                    fma(
+                        p.m1,
+                        fma(p.c1z, p.c1z, fma(p.c1x, p.c1x, p.c1y * p.c1y)),
+                        p.i1zz,
+                    ),
                 )
                     + (fma(
-                        -t64,
-                        t72,
+                        -t45,
+                        t47,
                         fma(
-                            t19,
-                            fma(p.i2zz, t19, p.i2xz * t18),
-                            t18 * fma(p.i2xz, t19, p.i2xx * t18),
-                        ) + t73,
+                            t9,
+                            fma(p.i2zz, t9, p.i2xz * t11),
+                            t11 * fma(p.i2xx, t11, p.i2xz * t9),
+                        ) + t48,
                     )
                         + (fma(
-                            -t79,
-                            t87,
+                            -t51,
+                            t53,
                             fma(
-                                t28,
-                                fma(p.i3zz, t28, p.i3xz * t27),
-                                t27 * fma(p.i3xz, t28, p.i3xx * t27),
-                            ) + t88,
+                                t18,
+                                fma(p.i3zz, t18, p.i3xz * t17),
+                                t17 * fma(p.i3xz, t18, p.i3xx * t17),
+                            ) + t54,
                         )
                             + (fma(
-                                -t94,
-                                t102,
+                                -t57,
+                                t59,
                                 fma(
-                                    t37,
-                                    fma(p.i4zz, t37, p.i4xz * t36),
-                                    t36 * fma(p.i4xz, t37, p.i4xx * t36),
-                                ) + t103,
-                            ) + t157)))) * v[0],
+                                    t24,
+                                    fma(p.i4zz, t24, p.i4xz * t23),
+                                    t23 * fma(p.i4xz, t24, p.i4xx * t23),
+                                ) + t60,
+                            ) + t106)))) * v[0],
             ),
         ),
     );
-    let t8_f = fma(
-        t198,
+    let t4_f = fma(
+        t133,
         v[3],
         fma(
-            t195,
+            t132,
             v[2],
             fma(
                 fma(
-                    t61,
-                    fma(-t12, t190, t61 * t189),
-                    fma(
-                        t60,
-                        fma(t11, t190, t60 * t189),
-                        fma(
-                            t11,
-                            fma(
-                                t60,
-                                t190,
-                                fma(
-                                    t11,
-                                    fma(
-                                        -t63,
-                                        t71,
-                                        fma(
-                                            t17,
-                                            t69,
-                                            fma(
-                                                t11,
-                                                fma(p.i2yz, t17, fma(p.i2yy, t11, p.i2xy * t16)),
-                                                t16 * t68,
-                                            ),
-                                        ) + t73,
-                                    ) + t184,
-                                    t12 * t191,
-                                ),
-                            ),
-                            t12
-                                * fma(
-                                    -t61,
-                                    t190,
-                                    fma(
-                                        t11,
-                                        t191,
-                                        t12
-                                            * (fma(-t62, t70, fma(t15, t67, fma(t12, t66, t14 * t65)))
-                                                + t73 + t181),
-                                    ),
-                                ),
-                        ),
-                    ),
+                    t43,
+                    fma(t43, p.m2 + t121, t130),
+                    fma(t43, t130, fma(-p.c2y, t46, p.i2yy + t48) + t125),
                 ),
                 v[1],
-                t192 * v[0],
+                t131 * v[0],
             ),
         ),
     );
-    let t9_f = fma(
-        t205,
+    let t5_f = fma(
+        t136,
         v[3],
         fma(
-            fma(
-                t76,
-                fma(t12, t179, fma(-t11, t178, t76 * t177)),
-                fma(t75, t188, fma(t74, t187, t193 + t194)),
-            ),
+            fma(t16, fma(t16, t121, -t122), fma(t49, t129, t127)),
             v[2],
-            fma(t195, v[1], t186 * v[0]),
+            fma(t132, v[1], t128 * v[0]),
         ),
     );
-    let t10_f = fma(
-        fma(t91, t176, fma(t90, t175, fma(t89, t174, t196 + t197))),
+    let t6_f = fma(
+        fma(t22, t120, fma(t55, t119, t117)),
         v[3],
-        fma(t205, v[2], fma(t198, v[1], t173 * v[0])),
+        fma(t136, v[2], fma(t133, v[1], t118 * v[0])),
     );
-    let t11_f = fma(t104, t161, fma(t37, t160, fma(t34, t159, t31 * t158)));
-    let t12_f = fma(t208, v[3], fma(t206, v[2], fma(t201, v[1], t160 * v[0])));
-    let t13_f = fma(t209, v[3], fma(t207, v[2], fma(t204, v[1], t144 * v[0])));
+    let t7_f = fma(t139, v[3], fma(t137, v[2], fma(t134, v[1], t108 * v[0])));
+    let t8_f = fma(t140, v[3], fma(t138, v[2], fma(t135, v[1], t97 * v[0])));
     [
-        fma(t144, v[5], fma(t160, v[4], t7_f)),
-        fma(t204, v[5], fma(t201, v[4], t8_f)),
-        fma(t207, v[5], fma(t206, v[4], t9_f)),
-        fma(t209, v[5], fma(t208, v[4], t10_f)),
-        fma(t210, v[5], fma(fma(t106, t163, fma(t105, t162, t11_f)), v[4], t12_f)),
+        fma(t97, v[5], fma(t108, v[4], t3_f)),
+        fma(t135, v[5], fma(t134, v[4], t4_f)),
+        fma(t138, v[5], fma(t137, v[4], t5_f)),
+        fma(t140, v[5], fma(t139, v[4], t6_f)),
+        fma(
+            t141,
+            v[5],
+            fma(
+                fma(
+                    t61,
+                    fma(t24, t101, fma(-t21, t103, t61 * t100)),
+                    fma(
+                        t24,
+                        t108,
+                        t21
+                            * fma(
+                                -t61,
+                                t103,
+                                fma(
+                                    t24,
+                                    t104,
+                                    t21
+                                        * (fma(-t62, t70, fma(t21, t67, fma(t27, t66, t26 * t65)))
+                                            + t73 + t90),
+                                ),
+                            ),
+                    ),
+                ),
+                v[4],
+                t7_f,
+            ),
+        ),
         fma(
             fma(p.m6, fma(p.c6y, p.c6y, p.c6z * p.c6z), p.i6xx),
             v[5],
-            fma(t210, v[4], t13_f),
+            fma(t141, v[4], t8_f),
         ),
     ]
 }
@@ -3204,7 +2180,6 @@ pub fn state_matrices(
     p: &Params,
     x: &[f64; STATE],
 ) -> ([[f64; STATE]; STATE], [[f64; DOF]; STATE]) {
-    let q1 = x[0];
     let q2 = x[1];
     let q3 = x[2];
     let q4 = x[3];
@@ -3216,1180 +2191,829 @@ pub fn state_matrices(
     let dq4 = x[9];
     let dq5 = x[10];
     let dq6 = x[11];
-    let t0 = q1.sin();
-    let t1 = q2.cos();
-    let t2 = q2.sin();
-    let t3 = q3.cos();
-    let t4 = q3.sin();
-    let t5 = q4.cos();
-    let t6 = q4.sin();
-    let t7 = q5.cos();
-    let t8 = q5.sin();
-    let t9 = q6.cos();
-    let t10 = q6.sin();
-    let t11 = p.c6z * p.c6z;
-    let t12 = p.c6y * p.c6y;
-    let t13 = q1.cos();
-    let t14 = -t0;
-    let t15 = t0;
-    let t16 = t1 * t13;
-    let t17 = t2 * t13;
-    let t18 = t1 * t15;
-    let t19 = t2 * t15;
-    let t20 = -t2;
-    let t21 = t1;
-    let t22 = p.o1z + p.o2z;
-    let t23 = fma(-t4, t17, t3 * t16);
-    let t24 = fma(t3, t17, t4 * t16);
-    let t25 = p.o3x * t16;
-    let t26 = fma(-t4, t19, t3 * t18);
-    let t27 = fma(t3, t19, t4 * t18);
-    let t28 = p.o3x * t18;
-    let t29 = fma(-t4, t21, t3 * t20);
-    let t30 = fma(t3, t21, t4 * t20);
-    let t31 = fma(p.o3x, t20, t22);
-    let t32 = fma(-t6, t24, t5 * t23);
-    let t33 = fma(t5, t24, t6 * t23);
-    let t34 = fma(p.o4z, t24, fma(p.o4x, t23, t25));
-    let t35 = fma(-t6, t27, t5 * t26);
-    let t36 = fma(t5, t27, t6 * t26);
-    let t37 = fma(p.o4z, t27, fma(p.o4x, t26, t28));
-    let t38 = fma(-t6, t30, t5 * t29);
-    let t39 = fma(t5, t30, t6 * t29);
-    let t40 = fma(p.o4z, t30, fma(p.o4x, t29, t31));
-    let t41 = fma(t8, t14, t7 * t32);
-    let t42 = fma(-t8, t32, t7 * t14);
-    let t43 = fma(p.o5x, t32, t34);
-    let t44 = fma(t8, t13, t7 * t35);
-    let t45 = fma(-t8, t35, t7 * t13);
-    let t46 = fma(p.o5x, t35, t37);
-    let t47 = t7 * t38;
-    let t48 = -t8 * t38;
-    let t49 = fma(p.o5x, t38, t40);
-    let t50 = fma(t10, t33, t9 * t42);
-    let t51 = fma(-t10, t42, t9 * t33);
-    let t52 = fma(p.o6x, t41, t43);
-    let t53 = fma(t10, t36, t9 * t45);
-    let t54 = fma(-t10, t45, t9 * t36);
-    let t55 = fma(p.o6x, t44, t46);
-    let t56 = fma(t10, t39, t9 * t48);
-    let t57 = fma(-t10, t48, t9 * t39);
-    let t58 = fma(p.o6x, t47, t49);
-    let t59 = fma(p.m6, t11 - t12, p.i6yy - p.i6zz);
-    let t60 = fma(-p.m6 * p.c6y, p.c6z, p.i6yz);
-    let t61 = fma(p.c1y, t14, p.c1x * t13);
-    let t62 = fma(p.c1y, t13, p.c1x * t15);
-    let t63 = p.o1z + p.c1z;
-    let t64 = -t13 * t22;
-    let t65 = t14 * t22;
-    let t66 = dq2 * t14;
-    let t67 = dq2 * t13;
-    let t68 = dq2 * t64;
-    let t69 = dq2 * t65;
-    let t70 = -dq1 * t13;
-    let t71 = dq1 * t14;
-    let t72 = fma(-t14, t67, t13 * t66);
-    let t73 = -dq1 * t65;
-    let t74 = dq1 * t64;
-    let t75 = fma(-t14, t69, fma(t13, t68, fma(-t64, t67, t65 * t66)));
-    let t76 = fma(p.c2z, t17, fma(p.c2y, t14, p.c2x * t16));
-    let t77 = fma(p.c2z, t19, fma(p.c2y, t13, p.c2x * t18));
-    let t78 = fma(p.c2z, t21, fma(p.c2x, t20, t22));
-    let t79 = fma(p.i2xz, t17, fma(p.i2xy, t14, p.i2xx * t16));
-    let t80 = fma(p.i2yz, t17, fma(p.i2yy, t14, p.i2xy * t16));
-    let t81 = fma(p.i2zz, t17, fma(p.i2yz, t14, p.i2xz * t16));
-    let t82 = fma(p.i2xz, t19, fma(p.i2xy, t13, p.i2xx * t18));
-    let t83 = fma(p.i2zz, t19, fma(p.i2yz, t13, p.i2xz * t18));
-    let t84 = fma(t17, t81, fma(t14, t80, t16 * t79));
-    let t85 = fma(t19, t81, fma(t13, t80, t18 * t79));
-    let t86 = fma(t21, t81, t20 * t79);
-    let t87 = fma(
-        t19,
-        t83,
-        fma(t13, fma(p.i2yz, t19, fma(p.i2yy, t13, p.i2xy * t18)), t18 * t82),
+    let t0 = q2.sin();
+    let t1 = q3.cos();
+    let t2 = q3.sin();
+    let t3 = q4.cos();
+    let t4 = q4.sin();
+    let t5 = q5.cos();
+    let t6 = q5.sin();
+    let t7 = q6.cos();
+    let t8 = q6.sin();
+    let t9 = p.c6z * p.c6z;
+    let t10 = p.c6y * p.c6y;
+    let t11 = q2.cos();
+    let t12 = t0;
+    let t13 = -t0;
+    let t14 = t1 * t11;
+    let t15 = t2 * t11;
+    let t16 = fma(-t2, t12, t14);
+    let t17 = fma(t1, t12, t15);
+    let t18 = p.o3x * t11;
+    let t19 = fma(t1, t13, -t15);
+    let t20 = fma(t2, t13, t14);
+    let t21 = fma(p.o3x, t13, p.o2z);
+    let t22 = fma(-t4, t17, t3 * t16);
+    let t23 = fma(t3, t17, t4 * t16);
+    let t24 = fma(p.o4z, t17, fma(p.o4x, t16, t18));
+    let t25 = fma(-t4, t20, t3 * t19);
+    let t26 = fma(t3, t20, t4 * t19);
+    let t27 = fma(p.o4z, t20, fma(p.o4x, t19, t21));
+    let t28 = t5 * t22;
+    let t29 = -t6 * t22;
+    let t30 = fma(p.o5x, t22, t24);
+    let t31 = t6;
+    let t32 = t5;
+    let t33 = t5 * t25;
+    let t34 = -t6 * t25;
+    let t35 = fma(p.o5x, t25, t27);
+    let t36 = fma(t8, t23, t7 * t29);
+    let t37 = fma(-t8, t29, t7 * t23);
+    let t38 = fma(p.o6x, t28, t30);
+    let t39 = t7 * t32;
+    let t40 = -t8 * t32;
+    let t41 = p.o6x * t31;
+    let t42 = fma(t8, t26, t7 * t34);
+    let t43 = fma(-t8, t34, t7 * t26);
+    let t44 = fma(p.o6x, t33, t35);
+    let t45 = fma(p.m6, t9 - t10, p.i6yy - p.i6zz);
+    let t46 = fma(-p.m6 * p.c6y, p.c6z, p.i6yz);
+    let t47 = -p.o2z;
+    let t48 = dq2 * t47;
+    let t49 = t48;
+    let t50 = -dq1;
+    let t51 = dq1 * t47;
+    let t52 = t49 - t48;
+    let t53 = fma(p.c2z, t12, p.c2x * t11);
+    let t54 = fma(p.c2z, t11, fma(p.c2x, t13, p.o2z));
+    let t55 = p.i2xz * t11;
+    let t56 = fma(p.i2yz, t12, p.i2xy * t11);
+    let t57 = fma(t11, fma(p.i2zz, t12, t55), t13 * fma(p.i2xz, t12, p.i2xx * t11));
+    let t58 = p.m2 * t53;
+    let t59 = p.m2 * p.c2y;
+    let t60 = p.m2 * t54;
+    let t61 = p.m2 * fma(t54, t54, fma(t53, t53, p.c2y * p.c2y));
+    let t62 = fma(-p.c2y, t58, t56);
+    let t63 = fma(-t54, t58, t57);
+    let t64 = dq1 * t53;
+    let t65 = -dq2 * t53;
+    let t66 = p.m2 * t64;
+    let t67 = p.m2 * t65;
+    let t68 = p.m2
+        * fma(t54, t65, fma(p.c2y, t64, t53 * fma(-dq1, p.c2y, fma(dq2, t54, t49))));
+    let t69 = -t21;
+    let t70 = dq2 + dq3;
+    let t71 = fma(dq3, t69, t49);
+    let t72 = dq3 * t18;
+    let t73 = fma(t18, t70, -t72);
+    let t74 = dq1 * t69;
+    let t75 = fma(-t69, t70, t71);
+    let t76 = fma(p.c3z, t17, fma(p.c3x, t16, t18));
+    let t77 = fma(p.c3z, t20, fma(p.c3x, t19, t21));
+    let t78 = fma(p.i3yz, t17, p.i3xy * t16);
+    let t79 = fma(
+        t20,
+        fma(p.i3zz, t17, p.i3xz * t16),
+        t19 * fma(p.i3xz, t17, p.i3xx * t16),
     );
-    let t88 = fma(t21, t83, t20 * t82);
-    let t89 = fma(
-        t21,
-        fma(p.i2zz, t21, p.i2xz * t20),
-        t20 * fma(p.i2xz, t21, p.i2xx * t20),
+    let t80 = p.m3 * t76;
+    let t81 = p.m3 * p.c3y;
+    let t82 = p.m3 * t77;
+    let t83 = p.m3 * fma(t77, t77, fma(t76, t76, p.c3y * p.c3y));
+    let t84 = fma(-p.c3y, t80, t78);
+    let t85 = fma(-t77, t80, t79);
+    let t86 = fma(-dq1, p.c3y, fma(t70, t77, t71));
+    let t87 = dq1 * t76;
+    let t88 = fma(-t70, t76, t72);
+    let t89 = p.m3 * t87;
+    let t90 = p.m3 * t88;
+    let t91 = p.m3 * fma(t77, t88, fma(p.c3y, t87, t76 * t86));
+    let t92 = -t27;
+    let t93 = dq4 + t70;
+    let t94 = fma(dq4, t92, t71);
+    let t95 = fma(dq4, t24, t72);
+    let t96 = fma(t24, t93, -t95);
+    let t97 = dq1 * t92;
+    let t98 = fma(-t92, t93, t94);
+    let t99 = fma(p.c4z, t23, fma(p.c4x, t22, t24));
+    let t100 = fma(p.c4z, t26, fma(p.c4x, t25, t27));
+    let t101 = fma(p.i4yz, t23, p.i4xy * t22);
+    let t102 = fma(
+        t26,
+        fma(p.i4zz, t23, p.i4xz * t22),
+        t25 * fma(p.i4xz, t23, p.i4xx * t22),
     );
-    let t90 = p.m2 * t76;
-    let t91 = p.m2 * t77;
-    let t92 = p.m2 * t78;
-    let t93 = p.m2 * fma(t78, t78, fma(t77, t77, t76 * t76));
-    let t94 = fma(-t76, t90, t84) + t93;
-    let t95 = fma(-t77, t90, t85);
-    let t96 = fma(-t78, t90, t86);
-    let t97 = fma(-t77, t91, t87 + t93);
-    let t98 = fma(-t78, t91, t88);
-    let t99 = fma(-t78, t92, t89 + t93);
-    let t100 = fma(-dq1, t77, fma(t67, t78, t68));
-    let t101 = fma(-t66, t78, fma(dq1, t76, t69));
-    let t102 = fma(-t67, t76, t66 * t77);
-    let t103 = t67 * t86;
-    let t104 = dq1 * t85;
-    let t105 = t66 * t88;
-    let t106 = p.m2 * t100;
-    let t107 = p.m2 * t101;
-    let t108 = p.m2 * t102;
-    let t109 = p.m2 * fma(t78, t102, fma(t77, t101, t76 * t100));
-    let t110 = -t13 * t31;
-    let t111 = t14 * t31;
-    let t112 = fma(-t14, t28, t13 * t25);
-    let t113 = fma(dq3, t14, t66);
-    let t114 = fma(dq3, t13, t67);
-    let t115 = fma(dq3, t110, t68);
-    let t116 = fma(dq3, t111, t69);
-    let t117 = dq3 * t112;
-    let t118 = fma(-t14, t114, t13 * t113);
-    let t119 = fma(-t13, t117, fma(-dq1, t111, t112 * t114));
-    let t120 = fma(t14, t117, fma(-t112, t113, dq1 * t110));
-    let t121 = fma(-t14, t116, fma(t13, t115, fma(-t110, t114, t111 * t113)));
-    let t122 = fma(p.c3z, t24, fma(p.c3y, t14, fma(p.c3x, t23, t25)));
-    let t123 = fma(p.c3z, t27, fma(p.c3y, t13, fma(p.c3x, t26, t28)));
-    let t124 = fma(p.c3z, t30, fma(p.c3x, t29, t31));
-    let t125 = fma(p.i3xz, t24, fma(p.i3xy, t14, p.i3xx * t23));
-    let t126 = fma(p.i3yz, t24, fma(p.i3yy, t14, p.i3xy * t23));
-    let t127 = fma(p.i3zz, t24, fma(p.i3yz, t14, p.i3xz * t23));
-    let t128 = fma(p.i3xz, t27, fma(p.i3xy, t13, p.i3xx * t26));
-    let t129 = fma(p.i3zz, t27, fma(p.i3yz, t13, p.i3xz * t26));
-    let t130 = fma(t24, t127, fma(t14, t126, t23 * t125));
-    let t131 = fma(t27, t127, fma(t13, t126, t26 * t125));
-    let t132 = fma(t30, t127, t29 * t125);
-    let t133 = fma(
-        t27,
-        t129,
-        fma(t13, fma(p.i3yz, t27, fma(p.i3yy, t13, p.i3xy * t26)), t26 * t128),
-    );
-    let t134 = fma(t30, t129, t29 * t128);
-    let t135 = fma(
-        t30,
-        fma(p.i3zz, t30, p.i3xz * t29),
-        t29 * fma(p.i3xz, t30, p.i3xx * t29),
-    );
-    let t136 = p.m3 * t122;
-    let t137 = p.m3 * t123;
-    let t138 = p.m3 * t124;
-    let t139 = p.m3 * fma(t124, t124, fma(t123, t123, t122 * t122));
-    let t140 = fma(-t122, t136, t130) + t139;
-    let t141 = fma(-t123, t136, t131);
-    let t142 = fma(-t124, t136, t132);
-    let t143 = fma(-t123, t137, t133 + t139);
-    let t144 = fma(-t124, t137, t134);
-    let t145 = fma(-t124, t138, t135 + t139);
-    let t146 = fma(-dq1, t123, fma(t114, t124, t115));
-    let t147 = fma(-t113, t124, fma(dq1, t122, t116));
-    let t148 = fma(-t114, t122, fma(t113, t123, t117));
-    let t149 = t114 * t132;
-    let t150 = dq1 * t131;
-    let t151 = t113 * t134;
-    let t152 = p.m3 * t146;
-    let t153 = p.m3 * t147;
-    let t154 = p.m3 * t148;
-    let t155 = p.m3 * fma(t124, t148, fma(t123, t147, t122 * t146));
-    let t156 = -t13 * t40;
-    let t157 = t14 * t40;
-    let t158 = fma(-t14, t37, t13 * t34);
-    let t159 = fma(dq4, t14, t113);
-    let t160 = fma(dq4, t13, t114);
-    let t161 = fma(dq4, t156, t115);
-    let t162 = fma(dq4, t157, t116);
-    let t163 = fma(dq4, t158, t117);
-    let t164 = fma(-t14, t160, t13 * t159);
-    let t165 = fma(-t13, t163, fma(-dq1, t157, t158 * t160));
-    let t166 = fma(t14, t163, fma(-t158, t159, dq1 * t156));
-    let t167 = fma(-t14, t162, fma(t13, t161, fma(-t156, t160, t157 * t159)));
-    let t168 = fma(p.c4z, t33, fma(p.c4y, t14, fma(p.c4x, t32, t34)));
-    let t169 = fma(p.c4z, t36, fma(p.c4y, t13, fma(p.c4x, t35, t37)));
-    let t170 = fma(p.c4z, t39, fma(p.c4x, t38, t40));
-    let t171 = fma(p.i4xz, t33, fma(p.i4xy, t14, p.i4xx * t32));
-    let t172 = fma(p.i4yz, t33, fma(p.i4yy, t14, p.i4xy * t32));
-    let t173 = fma(p.i4zz, t33, fma(p.i4yz, t14, p.i4xz * t32));
-    let t174 = fma(p.i4xz, t36, fma(p.i4xy, t13, p.i4xx * t35));
-    let t175 = fma(p.i4zz, t36, fma(p.i4yz, t13, p.i4xz * t35));
-    let t176 = fma(t33, t173, fma(t14, t172, t32 * t171));
-    let t177 = fma(t36, t173, fma(t13, t172, t35 * t171));
-    let t178 = fma(t39, t173, t38 * t171);
-    let t179 = fma(
-        t36,
-        t175,
-        fma(t13, fma(p.i4yz, t36, fma(p.i4yy, t13, p.i4xy * t35)), t35 * t174),
-    );
-    let t180 = fma(t39, t175, t38 * t174);
-    let t181 = fma(
-        t39,
-        fma(p.i4zz, t39, p.i4xz * t38),
-        t38 * fma(p.i4xz, t39, p.i4xx * t38),
-    );
-    let t182 = p.m4 * t168;
-    let t183 = p.m4 * t169;
-    let t184 = p.m4 * t170;
-    let t185 = p.m4 * fma(t170, t170, fma(t169, t169, t168 * t168));
-    let t186 = fma(-t168, t182, t176) + t185;
-    let t187 = fma(-t169, t182, t177);
-    let t188 = fma(-t170, t182, t178);
-    let t189 = fma(-t169, t183, t179 + t185);
-    let t190 = fma(-t170, t183, t180);
-    let t191 = fma(-t170, t184, t181 + t185);
-    let t192 = fma(-dq1, t169, fma(t160, t170, t161));
-    let t193 = fma(-t159, t170, fma(dq1, t168, t162));
-    let t194 = fma(-t160, t168, fma(t159, t169, t163));
-    let t195 = t160 * t178;
-    let t196 = dq1 * t177;
-    let t197 = t159 * t180;
-    let t198 = p.m4 * t192;
-    let t199 = p.m4 * t193;
-    let t200 = p.m4 * t194;
-    let t201 = p.m4 * fma(t170, t194, fma(t169, t193, t168 * t192));
-    let t202 = fma(-t36, t49, t39 * t46);
-    let t203 = fma(-t39, t43, t33 * t49);
-    let t204 = fma(-t33, t46, t36 * t43);
-    let t205 = fma(dq5, t33, t159);
-    let t206 = fma(dq5, t36, t160);
-    let t207 = fma(dq5, t39, dq1);
-    let t208 = fma(dq5, t202, t161);
-    let t209 = fma(dq5, t203, t162);
-    let t210 = fma(dq5, t204, t163);
-    let t211 = fma(-t36, t207, t39 * t206);
-    let t212 = fma(-t39, t205, t33 * t207);
-    let t213 = fma(-t33, t206, t36 * t205);
-    let t214 = fma(-t36, t210, fma(t39, t209, fma(-t203, t207, t204 * t206)));
-    let t215 = fma(-t39, t208, fma(t33, t210, fma(-t204, t205, t202 * t207)));
-    let t216 = fma(-t33, t209, fma(t36, t208, fma(-t202, t206, t203 * t205)));
-    let t217 = fma(p.c5z, t33, fma(p.c5x, t41, t43));
-    let t218 = fma(p.c5z, t36, fma(p.c5x, t44, t46));
-    let t219 = fma(p.c5z, t39, fma(p.c5x, t47, t49));
-    let t220 = fma(p.i5xz, t33, fma(p.i5xy, t42, p.i5xx * t41));
-    let t221 = fma(p.i5yz, t33, fma(p.i5yy, t42, p.i5xy * t41));
-    let t222 = fma(p.i5zz, t33, fma(p.i5yz, t42, p.i5xz * t41));
-    let t223 = fma(p.i5xz, t36, fma(p.i5xy, t45, p.i5xx * t44));
-    let t224 = fma(p.i5yz, t36, fma(p.i5yy, t45, p.i5xy * t44));
-    let t225 = fma(p.i5zz, t36, fma(p.i5yz, t45, p.i5xz * t44));
-    let t226 = fma(t33, t222, fma(t42, t221, t41 * t220));
-    let t227 = fma(t36, t222, fma(t45, t221, t44 * t220));
-    let t228 = fma(t39, t222, fma(t48, t221, t47 * t220));
-    let t229 = fma(t36, t225, fma(t45, t224, t44 * t223));
-    let t230 = fma(t39, t225, fma(t48, t224, t47 * t223));
-    let t231 = fma(
-        t39,
-        fma(p.i5zz, t39, fma(p.i5yz, t48, p.i5xz * t47)),
+    let t103 = p.m4 * t99;
+    let t104 = p.m4 * p.c4y;
+    let t105 = p.m4 * t100;
+    let t106 = p.m4 * fma(t100, t100, fma(t99, t99, p.c4y * p.c4y));
+    let t107 = fma(-p.c4y, t103, t101);
+    let t108 = fma(-t100, t103, t102);
+    let t109 = fma(-dq1, p.c4y, fma(t93, t100, t94));
+    let t110 = dq1 * t99;
+    let t111 = fma(-t93, t99, t95);
+    let t112 = p.m4 * t110;
+    let t113 = p.m4 * t111;
+    let t114 = p.m4 * fma(t100, t111, fma(p.c4y, t110, t99 * t109));
+    let t115 = fma(-t26, t30, t23 * t35);
+    let t116 = dq5 * t23;
+    let t117 = fma(dq5, t26, dq1);
+    let t118 = dq5 * t115;
+    let t119 = t26 * t93;
+    let t120 = fma(-t26, t116, t23 * t117);
+    let t121 = -t23 * t93;
+    let t122 = fma(-t115, t117, t26 * t118);
+    let t123 = fma(-t26, t94, t23 * t95);
+    let t124 = fma(-t23, t118, t115 * t116);
+    let t125 = fma(p.c5z, t23, fma(p.c5x, t28, t30));
+    let t126 = p.c5x * t31;
+    let t127 = fma(p.c5z, t26, fma(p.c5x, t33, t35));
+    let t128 = fma(p.i5xz, t23, fma(p.i5xy, t29, p.i5xx * t28));
+    let t129 = fma(p.i5yz, t23, fma(p.i5yy, t29, p.i5xy * t28));
+    let t130 = fma(p.i5zz, t23, fma(p.i5yz, t29, p.i5xz * t28));
+    let t131 = fma(p.i5xy, t32, p.i5xx * t31);
+    let t132 = fma(p.i5yy, t32, p.i5xy * t31);
+    let t133 = fma(t23, t130, fma(t29, t129, t28 * t128));
+    let t134 = fma(t32, t129, t31 * t128);
+    let t135 = fma(t26, t130, fma(t34, t129, t33 * t128));
+    let t136 = fma(t32, t132, t31 * t131);
+    let t137 = fma(t26, fma(p.i5yz, t32, p.i5xz * t31), fma(t34, t132, t33 * t131));
+    let t138 = fma(
+        t26,
+        fma(p.i5zz, t26, fma(p.i5yz, t34, p.i5xz * t33)),
         fma(
-            t48,
-            fma(p.i5yz, t39, fma(p.i5yy, t48, p.i5xy * t47)),
-            t47 * fma(p.i5xz, t39, fma(p.i5xy, t48, p.i5xx * t47)),
+            t34,
+            fma(p.i5yz, t26, fma(p.i5yy, t34, p.i5xy * t33)),
+            t33 * fma(p.i5xz, t26, fma(p.i5xy, t34, p.i5xx * t33)),
         ),
     );
-    let t232 = p.m5 * t217;
-    let t233 = p.m5 * t218;
-    let t234 = p.m5 * t219;
-    let t235 = p.m5 * fma(t219, t219, fma(t218, t218, t217 * t217));
-    let t236 = fma(-t217, t232, t226) + t235;
-    let t237 = fma(-t218, t232, t227);
-    let t238 = fma(-t219, t232, t228);
-    let t239 = fma(-t218, t233, t229 + t235);
-    let t240 = fma(-t219, t233, t230);
-    let t241 = fma(-t219, t234, t231 + t235);
-    let t242 = fma(-t207, t218, fma(t206, t219, t208));
-    let t243 = fma(-t205, t219, fma(t207, t217, t209));
-    let t244 = fma(-t206, t217, fma(t205, t218, t210));
-    let t245 = t206 * t228;
-    let t246 = t207 * t227;
-    let t247 = t205 * t230;
-    let t248 = p.m5 * t242;
-    let t249 = p.m5 * t243;
-    let t250 = p.m5 * t244;
-    let t251 = p.m5 * fma(t219, t244, fma(t218, t243, t217 * t242));
-    let t252 = fma(-t44, t58, t47 * t55);
-    let t253 = fma(-t47, t52, t41 * t58);
-    let t254 = fma(-t41, t55, t44 * t52);
-    let t255 = fma(dq6, t41, t205);
-    let t256 = fma(dq6, t44, t206);
-    let t257 = fma(dq6, t47, t207);
-    let t258 = fma(dq6, t252, t208);
-    let t259 = fma(dq6, t253, t209);
-    let t260 = fma(dq6, t254, t210);
-    let t261 = fma(-t44, t257, t47 * t256);
-    let t262 = fma(-t47, t255, t41 * t257);
-    let t263 = fma(-t41, t256, t44 * t255);
-    let t264 = fma(-t44, t260, fma(t47, t259, fma(-t253, t257, t254 * t256)));
-    let t265 = fma(-t47, t258, fma(t41, t260, fma(-t254, t255, t252 * t257)));
-    let t266 = fma(-t41, t259, fma(t44, t258, fma(-t252, t256, t253 * t255)));
-    let t267 = fma(p.c6z, t51, fma(p.c6y, t50, fma(p.c6x, t41, t52)));
-    let t268 = fma(p.c6z, t54, fma(p.c6y, t53, fma(p.c6x, t44, t55)));
-    let t269 = fma(p.c6z, t57, fma(p.c6y, t56, fma(p.c6x, t47, t58)));
-    let t270 = fma(p.i6xz, t51, fma(p.i6xy, t50, p.i6xx * t41));
-    let t271 = fma(p.i6yz, t51, fma(p.i6yy, t50, p.i6xy * t41));
-    let t272 = fma(p.i6zz, t51, fma(p.i6yz, t50, p.i6xz * t41));
-    let t273 = fma(p.i6xz, t54, fma(p.i6xy, t53, p.i6xx * t44));
-    let t274 = fma(p.i6yz, t54, fma(p.i6yy, t53, p.i6xy * t44));
-    let t275 = fma(p.i6zz, t54, fma(p.i6yz, t53, p.i6xz * t44));
-    let t276 = fma(t51, t272, fma(t50, t271, t41 * t270));
-    let t277 = fma(t54, t272, fma(t53, t271, t44 * t270));
-    let t278 = fma(t57, t272, fma(t56, t271, t47 * t270));
-    let t279 = fma(t54, t275, fma(t53, t274, t44 * t273));
-    let t280 = fma(t57, t275, fma(t56, t274, t47 * t273));
-    let t281 = fma(
-        t57,
-        fma(p.i6zz, t57, fma(p.i6yz, t56, p.i6xz * t47)),
+    let t139 = p.m5 * t125;
+    let t140 = p.m5 * t126;
+    let t141 = p.m5 * t127;
+    let t142 = p.m5 * fma(t127, t127, fma(t126, t126, t125 * t125));
+    let t143 = fma(-t125, t139, t133) + t142;
+    let t144 = fma(-t126, t139, t134);
+    let t145 = fma(-t127, t139, t135);
+    let t146 = fma(-t126, t140, t136 + t142);
+    let t147 = fma(-t127, t140, t137);
+    let t148 = fma(-t127, t141, t138 + t142);
+    let t149 = fma(-t117, t126, fma(t93, t127, t94));
+    let t150 = fma(-t116, t127, fma(t117, t125, t118));
+    let t151 = fma(-t93, t125, fma(t116, t126, t95));
+    let t152 = t116 * t137;
+    let t153 = p.m5 * t149;
+    let t154 = p.m5 * t150;
+    let t155 = p.m5 * t151;
+    let t156 = p.m5 * fma(t127, t151, fma(t126, t150, t125 * t149));
+    let t157 = fma(-t31, t44, t33 * t41);
+    let t158 = fma(-t33, t38, t28 * t44);
+    let t159 = fma(-t28, t41, t31 * t38);
+    let t160 = fma(dq6, t28, t116);
+    let t161 = fma(dq6, t31, t93);
+    let t162 = fma(dq6, t33, t117);
+    let t163 = fma(dq6, t157, t94);
+    let t164 = fma(dq6, t158, t118);
+    let t165 = fma(dq6, t159, t95);
+    let t166 = fma(-t31, t162, t33 * t161);
+    let t167 = fma(-t33, t160, t28 * t162);
+    let t168 = fma(-t28, t161, t31 * t160);
+    let t169 = fma(-t31, t165, fma(t33, t164, fma(-t158, t162, t159 * t161)));
+    let t170 = fma(-t33, t163, fma(t28, t165, fma(-t159, t160, t157 * t162)));
+    let t171 = fma(-t28, t164, fma(t31, t163, fma(-t157, t161, t158 * t160)));
+    let t172 = fma(p.c6z, t37, fma(p.c6y, t36, fma(p.c6x, t28, t38)));
+    let t173 = fma(p.c6z, t40, fma(p.c6y, t39, fma(p.c6x, t31, t41)));
+    let t174 = fma(p.c6z, t43, fma(p.c6y, t42, fma(p.c6x, t33, t44)));
+    let t175 = fma(p.i6xz, t37, fma(p.i6xy, t36, p.i6xx * t28));
+    let t176 = fma(p.i6yz, t37, fma(p.i6yy, t36, p.i6xy * t28));
+    let t177 = fma(p.i6zz, t37, fma(p.i6yz, t36, p.i6xz * t28));
+    let t178 = fma(p.i6xz, t40, fma(p.i6xy, t39, p.i6xx * t31));
+    let t179 = fma(p.i6yz, t40, fma(p.i6yy, t39, p.i6xy * t31));
+    let t180 = fma(p.i6zz, t40, fma(p.i6yz, t39, p.i6xz * t31));
+    let t181 = fma(t37, t177, fma(t36, t176, t28 * t175));
+    let t182 = fma(t40, t177, fma(t39, t176, t31 * t175));
+    let t183 = fma(t43, t177, fma(t42, t176, t33 * t175));
+    let t184 = fma(t40, t180, fma(t39, t179, t31 * t178));
+    let t185 = fma(t43, t180, fma(t42, t179, t33 * t178));
+    let t186 = fma(
+        t43,
+        fma(p.i6zz, t43, fma(p.i6yz, t42, p.i6xz * t33)),
         fma(
-            t56,
-            fma(p.i6yz, t57, fma(p.i6yy, t56, p.i6xy * t47)),
-            t47 * fma(p.i6xz, t57, fma(p.i6xy, t56, p.i6xx * t47)),
+            t42,
+            fma(p.i6yz, t43, fma(p.i6yy, t42, p.i6xy * t33)),
+            t33 * fma(p.i6xz, t43, fma(p.i6xy, t42, p.i6xx * t33)),
         ),
     );
-    let t282 = p.m6 * t267;
-    let t283 = p.m6 * t268;
-    let t284 = p.m6 * t269;
-    let t285 = p.m6 * fma(t269, t269, fma(t268, t268, t267 * t267));
-    let t286 = fma(-t267, t282, t276) + t285;
-    let t287 = fma(-t268, t282, t277);
-    let t288 = fma(-t269, t282, t278);
-    let t289 = fma(-t268, t283, t279 + t285);
-    let t290 = fma(-t269, t283, t280);
-    let t291 = fma(-t269, t284, t281 + t285);
-    let t292 = fma(-t257, t268, fma(t256, t269, t258));
-    let t293 = fma(-t255, t269, fma(t257, t267, t259));
-    let t294 = fma(-t256, t267, fma(t255, t268, t260));
-    let t295 = t256 * t278;
-    let t296 = t257 * t277;
-    let t297 = t255 * t280;
-    let t298 = p.m6 * t292;
-    let t299 = p.m6 * t293;
-    let t300 = p.m6 * t294;
-    let t301 = p.m6 * fma(t269, t294, fma(t268, t293, t267 * t292));
-    let t302 = fma(-2.0 * t267, t298, fma(2.0, t301, fma(-2.0, t296, 2.0 * t295)));
-    let t0_f = fma(-t257, t279, fma(t256, t280, fma(-t255, t278, t257 * t276)));
-    let t303 = fma(-t267, t299, fma(-t268, t298, t0_f));
-    let t1_f = fma(-t257, t280, fma(t256, t281, fma(-t256, t276, t255 * t277)));
-    let t304 = fma(-t267, t300, fma(-t269, t298, t1_f));
-    let t305 = fma(-2.0 * t268, t299, fma(2.0, t301, fma(-2.0, t297, 2.0 * t296)));
-    let t2_f = fma(-t255, t281, fma(t257, t278, fma(-t256, t277, t255 * t279)));
-    let t306 = fma(-t268, t300, fma(-t269, t299, t2_f));
-    let t307 = fma(-2.0 * t269, t300, fma(2.0, t301, fma(-2.0, t295, 2.0 * t297)));
-    let t3_f = fma(t260, t283, fma(t257, t288, fma(t256, t287, t255 * t286)));
-    let t308 = fma(-t259, t284, t3_f);
-    let t4_f = fma(t258, t284, fma(t257, t290, fma(t256, t289, t255 * t287)));
-    let t309 = fma(-t260, t282, t4_f);
-    let t5_f = fma(t259, t282, fma(t257, t291, fma(t256, t290, t255 * t288)));
-    let t310 = fma(-t258, t283, t5_f);
-    let t311 = fma(t256, t284, fma(-t257, t283, p.m6 * t258));
-    let t312 = fma(t257, t282, fma(-t255, t284, p.m6 * t259));
-    let t313 = fma(t255, t283, fma(-t256, t282, p.m6 * t260));
-    let t6_f = fma(t254, t283, fma(t47, t288, fma(t44, t287, t41 * t286)));
-    let t314 = fma(-t253, t284, t6_f);
-    let t7_f = fma(t252, t284, fma(t47, t290, fma(t44, t289, t41 * t287)));
-    let t315 = fma(-t254, t282, t7_f);
-    let t8_f = fma(t253, t282, fma(t47, t291, fma(t44, t290, t41 * t288)));
-    let t316 = fma(-t252, t283, t8_f);
-    let t317 = fma(t44, t284, fma(-t47, t283, p.m6 * t252));
-    let t318 = fma(t47, t282, fma(-t41, t284, p.m6 * t253));
-    let t319 = fma(t41, t283, fma(-t44, t282, p.m6 * t254));
-    let t320 = t41 * t302;
-    let t321 = t44 * t303;
-    let t322 = t47 * t304;
-    let t323 = t41 * t303;
-    let t324 = t44 * t305;
-    let t325 = t47 * t306;
-    let t326 = t41 * t304;
-    let t327 = t44 * t306;
-    let t328 = t47 * t307;
-    let t329 = t254 * t299;
-    let t330 = t253 * t300;
-    let t331 = t252 * t300;
-    let t332 = t254 * t298;
-    let t333 = t253 * t298;
-    let t334 = t252 * t299;
-    let t335 = t47 * t299;
-    let t336 = t44 * t300;
-    let t337 = t41 * t300;
-    let t338 = t47 * t298;
-    let t339 = t44 * t298;
-    let t340 = t41 * t299;
-    let t341 = t44 * t310;
-    let t342 = t47 * t309;
-    let t343 = t47 * t308;
-    let t344 = t41 * t310;
-    let t345 = t41 * t309;
-    let t346 = t44 * t308;
-    let t347 = t253 * t313;
-    let t348 = t254 * t312;
-    let t349 = t254 * t311;
-    let t350 = t252 * t313;
-    let t351 = t252 * t312;
-    let t352 = t253 * t311;
-    let t353 = t44 * t313;
-    let t354 = t47 * t312;
-    let t355 = t47 * t311;
-    let t356 = t41 * t313;
-    let t357 = t41 * t312;
-    let t358 = t44 * t311;
-    let t9_f = fma(t266, t283, fma(t263, t288, fma(t262, t287, t261 * t286)));
-    let t10_f = fma(0.5, t321, fma(0.5, t320, fma(-t265, t284, t9_f)));
-    let t11_f = fma(-0.5, t330, fma(0.5, t329, fma(0.5, t322, t10_f)));
-    let t12_f = fma(0.5, t347, fma(-0.5, t342, fma(0.5, t341, t11_f)));
-    let t359 = fma(-0.5, t348, t12_f);
-    let t13_f = fma(t264, t284, fma(t263, t290, fma(t262, t289, t261 * t287)));
-    let t14_f = fma(0.5, t324, fma(0.5, t323, fma(-t266, t282, t13_f)));
-    let t15_f = fma(-0.5, t332, fma(0.5, t331, fma(0.5, t325, t14_f)));
-    let t16_f = fma(0.5, t349, fma(-0.5, t344, fma(0.5, t343, t15_f)));
-    let t360 = fma(-0.5, t350, t16_f);
-    let t17_f = fma(t265, t282, fma(t263, t291, fma(t262, t290, t261 * t288)));
-    let t18_f = fma(0.5, t327, fma(0.5, t326, fma(-t264, t283, t17_f)));
-    let t19_f = fma(-0.5, t334, fma(0.5, t333, fma(0.5, t328, t18_f)));
-    let t20_f = fma(0.5, t351, fma(-0.5, t346, fma(0.5, t345, t19_f)));
-    let t361 = fma(-0.5, t352, t20_f);
-    let t21_f = fma(-0.5, t335, fma(t262, t284, fma(-t263, t283, p.m6 * t264)));
-    let t362 = fma(-0.5, t354, fma(0.5, t353, fma(0.5, t336, t21_f)));
-    let t22_f = fma(-0.5, t337, fma(t263, t282, fma(-t261, t284, p.m6 * t265)));
-    let t363 = fma(-0.5, t356, fma(0.5, t355, fma(0.5, t338, t22_f)));
-    let t23_f = fma(-0.5, t339, fma(t261, t283, fma(-t262, t282, p.m6 * t266)));
-    let t364 = fma(-0.5, t358, fma(0.5, t357, fma(0.5, t340, t23_f)));
-    let t24_f = fma(0.5, t329, fma(0.5, t322, fma(0.5, t321, 0.5 * t320)));
-    let t25_f = fma(0.5, t342, fma(-0.5, t341, fma(-0.5, t330, t24_f)));
-    let t365 = fma(0.5, t348, fma(-0.5, t347, t25_f));
-    let t26_f = fma(0.5, t331, fma(0.5, t325, fma(0.5, t324, 0.5 * t323)));
-    let t27_f = fma(0.5, t344, fma(-0.5, t343, fma(-0.5, t332, t26_f)));
-    let t366 = fma(0.5, t350, fma(-0.5, t349, t27_f));
-    let t28_f = fma(0.5, t333, fma(0.5, t328, fma(0.5, t327, 0.5 * t326)));
-    let t29_f = fma(0.5, t346, fma(-0.5, t345, fma(-0.5, t334, t28_f)));
-    let t367 = fma(0.5, t352, fma(-0.5, t351, t29_f));
-    let t368 = fma(0.5, t354, fma(-0.5, t353, fma(-0.5, t335, 0.5 * t336)));
-    let t369 = fma(0.5, t356, fma(-0.5, t355, fma(-0.5, t337, 0.5 * t338)));
-    let t370 = fma(0.5, t358, fma(-0.5, t357, fma(-0.5, t339, 0.5 * t340)));
-    let t371 = p.m5 + p.m6;
-    let t372 = t232 + t282;
-    let t373 = t233 + t283;
-    let t374 = t234 + t284;
-    let t375 = t236 + t286;
-    let t376 = t237 + t287;
-    let t377 = t238 + t288;
-    let t378 = t239 + t289;
-    let t379 = t240 + t290;
-    let t380 = t241 + t291;
-    let t381 = t248 + t298;
-    let t382 = t249 + t299;
-    let t383 = t250 + t300;
-    let t384 = fma(-2.0 * t217, t248, fma(2.0, t251, fma(-2.0, t246, 2.0 * t245)))
-        + t302;
-    let t30_f = fma(-t207, t229, fma(t206, t230, fma(-t205, t228, t207 * t226)));
-    let t385 = fma(-t217, t249, fma(-t218, t248, t30_f)) + t303;
-    let t31_f = fma(-t207, t230, fma(t206, t231, fma(-t206, t226, t205 * t227)));
-    let t386 = fma(-t217, t250, fma(-t219, t248, t31_f)) + t304;
-    let t387 = fma(-2.0 * t218, t249, fma(2.0, t251, fma(-2.0, t247, 2.0 * t246)))
-        + t305;
-    let t32_f = fma(-t205, t231, fma(t207, t228, fma(-t206, t227, t205 * t229)));
-    let t388 = fma(-t218, t250, fma(-t219, t249, t32_f)) + t306;
-    let t389 = fma(-2.0 * t219, t250, fma(2.0, t251, fma(-2.0, t245, 2.0 * t247)))
-        + t307;
-    let t33_f = fma(t210, t233, fma(t207, t238, fma(t206, t237, t205 * t236)));
-    let t390 = fma(-t209, t234, t33_f) + t308;
-    let t34_f = fma(t208, t234, fma(t207, t240, fma(t206, t239, t205 * t237)));
-    let t391 = fma(-t210, t232, t34_f) + t309;
-    let t35_f = fma(t209, t232, fma(t207, t241, fma(t206, t240, t205 * t238)));
-    let t392 = fma(-t208, t233, t35_f) + t310;
-    let t393 = fma(t206, t234, fma(-t207, t233, p.m5 * t208)) + t311;
-    let t394 = fma(t207, t232, fma(-t205, t234, p.m5 * t209)) + t312;
-    let t395 = fma(t205, t233, fma(-t206, t232, p.m5 * t210)) + t313;
-    let t36_f = fma(t204, t373, fma(t39, t377, fma(t36, t376, t33 * t375)));
-    let t396 = fma(-t203, t374, t36_f);
-    let t37_f = fma(t202, t374, fma(t39, t379, fma(t36, t378, t33 * t376)));
-    let t397 = fma(-t204, t372, t37_f);
-    let t38_f = fma(t203, t372, fma(t39, t380, fma(t36, t379, t33 * t377)));
-    let t398 = fma(-t202, t373, t38_f);
-    let t399 = fma(t36, t374, fma(-t39, t373, t202 * t371));
-    let t400 = fma(t39, t372, fma(-t33, t374, t203 * t371));
-    let t401 = fma(t33, t373, fma(-t36, t372, t204 * t371));
-    let t402 = t33 * t384;
-    let t403 = t36 * t385;
-    let t404 = t39 * t386;
-    let t405 = t33 * t385;
-    let t406 = t36 * t387;
-    let t407 = t39 * t388;
-    let t408 = t33 * t386;
-    let t409 = t36 * t388;
-    let t410 = t39 * t389;
-    let t411 = t204 * t382;
-    let t412 = t203 * t383;
-    let t413 = t202 * t383;
-    let t414 = t204 * t381;
-    let t415 = t203 * t381;
-    let t416 = t202 * t382;
-    let t417 = t39 * t382;
-    let t418 = t36 * t383;
-    let t419 = t33 * t383;
-    let t420 = t39 * t381;
-    let t421 = t36 * t381;
-    let t422 = t33 * t382;
-    let t423 = t36 * t392;
-    let t424 = t39 * t391;
-    let t425 = t39 * t390;
-    let t426 = t33 * t392;
-    let t427 = t33 * t391;
-    let t428 = t36 * t390;
-    let t429 = t203 * t395;
-    let t430 = t204 * t394;
-    let t431 = t204 * t393;
-    let t432 = t202 * t395;
-    let t433 = t202 * t394;
-    let t434 = t203 * t393;
-    let t435 = t36 * t395;
-    let t436 = t39 * t394;
-    let t437 = t39 * t393;
-    let t438 = t33 * t395;
-    let t439 = t33 * t394;
-    let t440 = t36 * t393;
-    let t39_f = fma(t215, t372, fma(t213, t380, fma(t212, t379, t211 * t377)));
-    let t40_f = fma(0.5, t409, fma(0.5, t408, fma(-t214, t373, t39_f)));
-    let t41_f = fma(-0.5, t416, fma(0.5, t415, fma(0.5, t410, t40_f)));
-    let t42_f = fma(0.5, t433, fma(-0.5, t428, fma(0.5, t427, t41_f)));
-    let t441 = fma(-0.5, t434, t42_f);
-    let t43_f = fma(-0.5, t417, fma(t212, t374, fma(-t213, t373, t214 * t371)));
-    let t442 = fma(-0.5, t436, fma(0.5, t435, fma(0.5, t418, t43_f)));
-    let t44_f = fma(-0.5, t419, fma(t213, t372, fma(-t211, t374, t215 * t371)));
-    let t443 = fma(-0.5, t438, fma(0.5, t437, fma(0.5, t420, t44_f)));
-    let t45_f = fma(-0.5, t421, fma(t211, t373, fma(-t212, t372, t216 * t371)));
-    let t444 = fma(-0.5, t440, fma(0.5, t439, fma(0.5, t422, t45_f)));
-    let t445 = fma(0.5, t436, fma(-0.5, t435, fma(-0.5, t417, 0.5 * t418)));
-    let t446 = fma(0.5, t438, fma(-0.5, t437, fma(-0.5, t419, 0.5 * t420)));
-    let t447 = fma(0.5, t440, fma(-0.5, t439, fma(-0.5, t421, 0.5 * t422)));
-    let t448 = p.m4 + t371;
-    let t449 = t182 + t372;
-    let t450 = t183 + t373;
-    let t451 = t184 + t374;
-    let t452 = t186 + t375;
-    let t453 = t187 + t376;
-    let t454 = t188 + t377;
-    let t455 = t189 + t378;
-    let t456 = t190 + t379;
-    let t457 = t191 + t380;
-    let t458 = t198 + t381;
-    let t459 = t199 + t382;
-    let t460 = t200 + t383;
-    let t461 = fma(-2.0 * t168, t198, fma(2.0, t201, fma(-2.0, t196, 2.0 * t195)))
-        + t384;
-    let t46_f = fma(-dq1, t179, fma(t160, t180, fma(-t159, t178, dq1 * t176)));
-    let t462 = fma(-t168, t199, fma(-t169, t198, t46_f)) + t385;
-    let t47_f = fma(-dq1, t180, fma(t160, t181, fma(-t160, t176, t159 * t177)));
-    let t463 = fma(-t168, t200, fma(-t170, t198, t47_f)) + t386;
-    let t464 = fma(-2.0 * t169, t199, fma(2.0, t201, fma(-2.0, t197, 2.0 * t196)))
-        + t387;
-    let t48_f = fma(-t159, t181, fma(dq1, t178, fma(-t160, t177, t159 * t179)));
-    let t465 = fma(-t169, t200, fma(-t170, t199, t48_f)) + t388;
-    let t49_f = fma(t163, t183, fma(dq1, t188, fma(t160, t187, t159 * t186)));
-    let t466 = fma(-t162, t184, t49_f) + t390;
-    let t50_f = fma(t161, t184, fma(dq1, t190, fma(t160, t189, t159 * t187)));
-    let t467 = fma(-t163, t182, t50_f) + t391;
-    let t51_f = fma(t162, t182, fma(dq1, t191, fma(t160, t190, t159 * t188)));
-    let t468 = fma(-t161, t183, t51_f) + t392;
-    let t469 = fma(t160, t184, fma(-dq1, t183, p.m4 * t161)) + t393;
-    let t470 = fma(dq1, t182, fma(-t159, t184, p.m4 * t162)) + t394;
-    let t471 = fma(t159, t183, fma(-t160, t182, p.m4 * t163)) + t395;
-    let t472 = fma(-t157, t451, fma(t158, t450, fma(t13, t453, t14 * t452)));
-    let t473 = fma(-t158, t449, fma(t156, t451, fma(t13, t455, t14 * t453)));
-    let t474 = fma(-t156, t450, fma(t157, t449, fma(t13, t456, t14 * t454)));
-    let t475 = fma(t13, t451, t156 * t448);
-    let t476 = fma(-t14, t451, t157 * t448);
-    let t477 = fma(t14, t450, fma(-t13, t449, t158 * t448));
-    let t478 = t14 * t461;
-    let t479 = t13 * t462;
-    let t480 = t14 * t462;
-    let t481 = t13 * t464;
-    let t482 = t14 * t463;
-    let t483 = t13 * t465;
-    let t484 = t158 * t459;
-    let t485 = t157 * t460;
-    let t486 = t156 * t460;
-    let t487 = t158 * t458;
-    let t488 = t157 * t458;
-    let t489 = t156 * t459;
-    let t490 = t13 * t460;
-    let t491 = t14 * t460;
-    let t492 = t13 * t458;
-    let t493 = t14 * t459;
-    let t494 = t13 * t468;
-    let t495 = t14 * t468;
-    let t496 = t14 * t467;
-    let t497 = t13 * t466;
-    let t498 = t157 * t471;
-    let t499 = t158 * t470;
-    let t500 = t158 * t469;
-    let t501 = t156 * t471;
-    let t502 = t156 * t470;
-    let t503 = t157 * t469;
-    let t504 = t13 * t471;
-    let t505 = t14 * t471;
-    let t506 = t14 * t470;
-    let t507 = t13 * t469;
-    let t52_f = fma(t166, t449, fma(t164, t457, fma(t71, t456, t70 * t454)));
-    let t53_f = fma(0.5, t483, fma(0.5, t482, fma(-t165, t450, t52_f)));
-    let t54_f = fma(0.5, t496, fma(-0.5, t489, fma(0.5, t488, t53_f)));
-    let t508 = fma(-0.5, t503, fma(0.5, t502, fma(-0.5, t497, t54_f)));
-    let t55_f = fma(0.5, t490, fma(t71, t451, fma(-t164, t450, t165 * t448)));
-    let t509 = fma(0.5, t504, t55_f);
-    let t56_f = fma(-0.5, t491, fma(t164, t449, fma(-t70, t451, t166 * t448)));
-    let t510 = fma(-0.5, t505, t56_f);
-    let t511 = fma(-0.5, t504, 0.5 * t490);
-    let t512 = fma(-0.5, t491, 0.5 * t505);
-    let t513 = fma(0.5, t507, fma(-0.5, t506, fma(-0.5, t492, 0.5 * t493)));
-    let t514 = p.m3 + t448;
-    let t515 = t136 + t449;
-    let t516 = t137 + t450;
-    let t517 = t138 + t451;
-    let t518 = t140 + t452;
-    let t519 = t141 + t453;
-    let t520 = t142 + t454;
-    let t521 = t143 + t455;
-    let t522 = t144 + t456;
-    let t523 = t145 + t457;
-    let t524 = t152 + t458;
-    let t525 = t153 + t459;
-    let t526 = t154 + t460;
-    let t527 = fma(-2.0 * t122, t152, fma(2.0, t155, fma(-2.0, t150, 2.0 * t149)))
-        + t461;
-    let t57_f = fma(-dq1, t133, fma(t114, t134, fma(-t113, t132, dq1 * t130)));
-    let t528 = fma(-t122, t153, fma(-t123, t152, t57_f)) + t462;
-    let t58_f = fma(-dq1, t134, fma(t114, t135, fma(-t114, t130, t113 * t131)));
-    let t529 = fma(-t122, t154, fma(-t124, t152, t58_f)) + t463;
-    let t530 = fma(-2.0 * t123, t153, fma(2.0, t155, fma(-2.0, t151, 2.0 * t150)))
-        + t464;
-    let t59_f = fma(-t113, t135, fma(dq1, t132, fma(-t114, t131, t113 * t133)));
-    let t531 = fma(-t123, t154, fma(-t124, t153, t59_f)) + t465;
-    let t60_f = fma(t117, t137, fma(dq1, t142, fma(t114, t141, t113 * t140)));
-    let t532 = fma(-t116, t138, t60_f) + t466;
-    let t61_f = fma(t115, t138, fma(dq1, t144, fma(t114, t143, t113 * t141)));
-    let t533 = fma(-t117, t136, t61_f) + t467;
-    let t62_f = fma(t116, t136, fma(dq1, t145, fma(t114, t144, t113 * t142)));
-    let t534 = fma(-t115, t137, t62_f) + t468;
-    let t535 = fma(t114, t138, fma(-dq1, t137, p.m3 * t115)) + t469;
-    let t536 = fma(dq1, t136, fma(-t113, t138, p.m3 * t116)) + t470;
-    let t537 = fma(t113, t137, fma(-t114, t136, p.m3 * t117)) + t471;
-    let t538 = fma(-t111, t517, fma(t112, t516, fma(t13, t519, t14 * t518)));
-    let t539 = fma(-t112, t515, fma(t110, t517, fma(t13, t521, t14 * t519)));
-    let t540 = fma(-t110, t516, fma(t111, t515, fma(t13, t522, t14 * t520)));
-    let t541 = fma(t13, t517, t110 * t514);
-    let t542 = fma(-t14, t517, t111 * t514);
-    let t543 = fma(t14, t516, fma(-t13, t515, t112 * t514));
-    let t544 = t14 * t527;
-    let t545 = t13 * t528;
-    let t546 = t14 * t528;
-    let t547 = t13 * t530;
-    let t548 = t14 * t529;
-    let t549 = t13 * t531;
-    let t550 = t112 * t525;
-    let t551 = t111 * t526;
-    let t552 = t110 * t526;
-    let t553 = t112 * t524;
-    let t554 = t111 * t524;
-    let t555 = t110 * t525;
-    let t556 = t13 * t526;
-    let t557 = t14 * t526;
-    let t558 = t13 * t534;
-    let t559 = t14 * t534;
-    let t560 = t14 * t533;
-    let t561 = t13 * t532;
-    let t562 = t111 * t537;
-    let t563 = t112 * t536;
-    let t564 = t112 * t535;
-    let t565 = t110 * t537;
-    let t566 = t110 * t536;
-    let t567 = t111 * t535;
-    let t568 = t13 * t537;
-    let t569 = t14 * t537;
-    let t63_f = fma(t120, t515, fma(t118, t523, fma(t71, t522, t70 * t520)));
-    let t64_f = fma(0.5, t549, fma(0.5, t548, fma(-t119, t516, t63_f)));
-    let t65_f = fma(0.5, t560, fma(-0.5, t555, fma(0.5, t554, t64_f)));
-    let t570 = fma(-0.5, t567, fma(0.5, t566, fma(-0.5, t561, t65_f)));
-    let t571 = fma(-0.5, t568, 0.5 * t556);
-    let t572 = fma(-0.5, t557, 0.5 * t569);
-    let t573 = p.m2 + t514;
-    let t574 = t90 + t515;
-    let t575 = t91 + t516;
-    let t576 = t92 + t517;
-    let t577 = t95 + t519;
-    let t578 = t96 + t520;
-    let t579 = t98 + t522;
-    let t580 = t99 + t523;
-    let t581 = t108 + t526;
-    let t66_f = fma(-dq1, t87, fma(t67, t88, fma(-t66, t86, dq1 * t84)));
-    let t582 = fma(-t76, t107, fma(-t77, t106, t66_f)) + t528;
-    let t67_f = fma(t69, t90, fma(dq1, t99, fma(t67, t98, t66 * t96)));
-    let t583 = fma(-t68, t91, t67_f) + t534;
-    let t584 = fma(-t67, t90, t66 * t91) + t537;
-    let t585 = fma(-t65, t576, fma(t13, t577, t14 * (t94 + t518)));
-    let t586 = fma(t64, t576, fma(t13, t97 + t521, t14 * t577));
-    let t587 = fma(-t64, t575, fma(t65, t574, fma(t13, t579, t14 * t578)));
-    let t588 = fma(t13, t576, t64 * t573);
-    let t589 = fma(-t14, t576, t65 * t573);
-    let t68_f = fma(-dq1, t88, fma(t67, t89, fma(-t67, t84, t66 * t85)));
-    let t590 = t14 * (fma(-t76, t108, fma(-t78, t106, t68_f)) + t529);
-    let t69_f = fma(-t66, t89, fma(dq1, t86, fma(-t67, t85, t66 * t87)));
-    let t591 = t13 * (fma(-t77, t108, fma(-t78, t107, t69_f)) + t531);
-    let t592 = t65 * (t106 + t524);
-    let t593 = t64 * (t107 + t525);
-    let t594 = t14 * (fma(t68, t92, fma(dq1, t98, fma(t67, t97, t66 * t95))) + t533);
-    let t595 = t13 * (fma(-t69, t92, fma(dq1, t96, fma(t67, t95, t66 * t94))) + t532);
-    let t596 = t64 * (fma(dq1, t90, fma(-t66, t92, p.m2 * t69)) + t536);
-    let t597 = t65 * (fma(t67, t92, fma(-dq1, t91, p.m2 * t68)) + t535);
-    let t70_f = fma(t74, t574, fma(t72, t580, fma(t71, t579, t70 * t578)));
-    let t71_f = fma(0.5, t591, fma(0.5, t590, fma(-t73, t575, t70_f)));
-    let t72_f = fma(0.5, t594, fma(-0.5, t593, fma(0.5, t592, t71_f)));
-    let t598 = fma(-0.5, t597, fma(0.5, t596, fma(-0.5, t595, t72_f)));
-    let t599 = fma(
-        -t63,
-        p.m1 * t63,
-        fma(p.m1, fma(t63, t63, fma(t62, t62, t61 * t61)), p.i1zz),
-    ) + t580;
-    let t600 = 0.5
+    let t187 = p.m6 * t172;
+    let t188 = p.m6 * t173;
+    let t189 = p.m6 * t174;
+    let t190 = p.m6 * fma(t174, t174, fma(t173, t173, t172 * t172));
+    let t191 = fma(-t172, t187, t181) + t190;
+    let t192 = fma(-t173, t187, t182);
+    let t193 = fma(-t174, t187, t183);
+    let t194 = fma(-t173, t188, t184 + t190);
+    let t195 = fma(-t174, t188, t185);
+    let t196 = fma(-t174, t189, t186 + t190);
+    let t197 = fma(-t162, t173, fma(t161, t174, t163));
+    let t198 = fma(-t160, t174, fma(t162, t172, t164));
+    let t199 = fma(-t161, t172, fma(t160, t173, t165));
+    let t200 = t161 * t183;
+    let t201 = t162 * t182;
+    let t202 = t160 * t185;
+    let t203 = p.m6 * t197;
+    let t204 = p.m6 * t198;
+    let t205 = p.m6 * t199;
+    let t206 = p.m6 * fma(t174, t199, fma(t173, t198, t172 * t197));
+    let t0_f = fma(-t162, t184, fma(t161, t185, fma(-t160, t183, t162 * t181)));
+    let t207 = fma(-t172, t204, fma(-t173, t203, t0_f));
+    let t1_f = fma(-t162, t185, fma(t161, t186, fma(-t161, t181, t160 * t182)));
+    let t208 = fma(-t172, t205, fma(-t174, t203, t1_f));
+    let t209 = fma(-2.0 * t173, t204, fma(2.0, t206, fma(-2.0, t202, 2.0 * t201)));
+    let t2_f = fma(-t160, t186, fma(t162, t183, fma(-t161, t182, t160 * t184)));
+    let t210 = fma(-t173, t205, fma(-t174, t204, t2_f));
+    let t211 = fma(-2.0 * t174, t205, fma(2.0, t206, fma(-2.0, t200, 2.0 * t202)));
+    let t3_f = fma(t165, t188, fma(t162, t193, fma(t161, t192, t160 * t191)));
+    let t212 = fma(-t164, t189, t3_f);
+    let t4_f = fma(t163, t189, fma(t162, t195, fma(t161, t194, t160 * t192)));
+    let t213 = fma(-t165, t187, t4_f);
+    let t5_f = fma(t164, t187, fma(t162, t196, fma(t161, t195, t160 * t193)));
+    let t214 = fma(-t163, t188, t5_f);
+    let t215 = fma(t161, t189, fma(-t162, t188, p.m6 * t163));
+    let t216 = fma(t162, t187, fma(-t160, t189, p.m6 * t164));
+    let t217 = fma(t160, t188, fma(-t161, t187, p.m6 * t165));
+    let t6_f = fma(t159, t188, fma(t33, t193, fma(t31, t192, t28 * t191)));
+    let t218 = fma(-t158, t189, t6_f);
+    let t7_f = fma(t157, t189, fma(t33, t195, fma(t31, t194, t28 * t192)));
+    let t219 = fma(-t159, t187, t7_f);
+    let t8_f = fma(t158, t187, fma(t33, t196, fma(t31, t195, t28 * t193)));
+    let t220 = fma(-t157, t188, t8_f);
+    let t221 = fma(t31, t189, fma(-t33, t188, p.m6 * t157));
+    let t222 = fma(t33, t187, fma(-t28, t189, p.m6 * t158));
+    let t223 = fma(t28, t188, fma(-t31, t187, p.m6 * t159));
+    let t224 = t28 * fma(-2.0 * t172, t203, fma(2.0, t206, fma(-2.0, t201, 2.0 * t200)));
+    let t225 = t31 * t207;
+    let t226 = t33 * t208;
+    let t227 = t28 * t207;
+    let t228 = t31 * t209;
+    let t229 = t33 * t210;
+    let t230 = t28 * t208;
+    let t231 = t31 * t210;
+    let t232 = t33 * t211;
+    let t233 = t159 * t204;
+    let t234 = t158 * t205;
+    let t235 = t157 * t205;
+    let t236 = t159 * t203;
+    let t237 = t158 * t203;
+    let t238 = t157 * t204;
+    let t239 = t33 * t204;
+    let t240 = t31 * t205;
+    let t241 = t28 * t205;
+    let t242 = t33 * t203;
+    let t243 = t31 * t203;
+    let t244 = t28 * t204;
+    let t245 = t31 * t214;
+    let t246 = t33 * t213;
+    let t247 = t33 * t212;
+    let t248 = t28 * t214;
+    let t249 = t28 * t213;
+    let t250 = t31 * t212;
+    let t251 = t158 * t217;
+    let t252 = t159 * t216;
+    let t253 = t159 * t215;
+    let t254 = t157 * t217;
+    let t255 = t157 * t216;
+    let t256 = t158 * t215;
+    let t257 = t31 * t217;
+    let t258 = t33 * t216;
+    let t259 = t33 * t215;
+    let t260 = t28 * t217;
+    let t261 = t28 * t216;
+    let t262 = t31 * t215;
+    let t9_f = fma(t169, t189, fma(t168, t195, fma(t167, t194, t166 * t192)));
+    let t10_f = fma(0.5, t228, fma(0.5, t227, fma(-t171, t187, t9_f)));
+    let t11_f = fma(-0.5, t236, fma(0.5, t235, fma(0.5, t229, t10_f)));
+    let t12_f = fma(0.5, t253, fma(-0.5, t248, fma(0.5, t247, t11_f)));
+    let t263 = fma(-0.5, t254, t12_f);
+    let t13_f = fma(t170, t187, fma(t168, t196, fma(t167, t195, t166 * t193)));
+    let t14_f = fma(0.5, t231, fma(0.5, t230, fma(-t169, t188, t13_f)));
+    let t15_f = fma(-0.5, t238, fma(0.5, t237, fma(0.5, t232, t14_f)));
+    let t16_f = fma(0.5, t255, fma(-0.5, t250, fma(0.5, t249, t15_f)));
+    let t264 = fma(-0.5, t256, t16_f);
+    let t17_f = fma(-0.5, t239, fma(t167, t189, fma(-t168, t188, p.m6 * t169)));
+    let t265 = fma(-0.5, t258, fma(0.5, t257, fma(0.5, t240, t17_f)));
+    let t18_f = fma(-0.5, t243, fma(t166, t188, fma(-t167, t187, p.m6 * t171)));
+    let t266 = fma(-0.5, t262, fma(0.5, t261, fma(0.5, t244, t18_f)));
+    let t19_f = fma(0.5, t235, fma(0.5, t229, fma(0.5, t228, 0.5 * t227)));
+    let t20_f = fma(0.5, t248, fma(-0.5, t247, fma(-0.5, t236, t19_f)));
+    let t267 = fma(0.5, t254, fma(-0.5, t253, t20_f));
+    let t21_f = fma(0.5, t237, fma(0.5, t232, fma(0.5, t231, 0.5 * t230)));
+    let t22_f = fma(0.5, t250, fma(-0.5, t249, fma(-0.5, t238, t21_f)));
+    let t268 = fma(0.5, t256, fma(-0.5, t255, t22_f));
+    let t269 = fma(0.5, t258, fma(-0.5, t257, fma(-0.5, t239, 0.5 * t240)));
+    let t270 = fma(0.5, t262, fma(-0.5, t261, fma(-0.5, t243, 0.5 * t244)));
+    let t271 = p.m5 + p.m6;
+    let t272 = t139 + t187;
+    let t273 = t140 + t188;
+    let t274 = t141 + t189;
+    let t275 = t144 + t192;
+    let t276 = t145 + t193;
+    let t277 = t146 + t194;
+    let t278 = t147 + t195;
+    let t279 = t148 + t196;
+    let t280 = t153 + t203;
+    let t281 = t154 + t204;
+    let t23_f = fma(-t116, t138, fma(t117, t135, fma(-t93, t134, t116 * t136)));
+    let t282 = fma(-t126, t155, fma(-t127, t154, t23_f)) + t210;
+    let t283 = fma(-2.0 * t127, t155, fma(2.0, t156, fma(-2.0 * t93, t135, 2.0 * t152)))
+        + t211;
+    let t24_f = fma(t95, t140, fma(t117, t145, fma(t93, t144, t116 * t143)));
+    let t284 = fma(-t118, t141, t24_f) + t212;
+    let t285 = fma(t93, t141, fma(-t117, t140, p.m5 * t94)) + t215;
+    let t286 = fma(t117, t139, fma(-t116, t141, p.m5 * t118)) + t216;
+    let t287 = fma(-t115, t274, fma(t26, t276, t23 * (t143 + t191)));
+    let t288 = fma(t26, t278, t23 * t275);
+    let t289 = fma(t115, t272, fma(t26, t279, t23 * t276));
+    let t290 = -t26 * t273;
+    let t291 = fma(t26, t272, fma(-t23, t274, t115 * t271));
+    let t292 = t23 * t273;
+    let t25_f = fma(-t117, t136, fma(t93, t137, fma(-t116, t135, t117 * t133)));
+    let t293 = t23 * (fma(-t125, t154, fma(-t126, t153, t25_f)) + t207);
+    let t294 = t26 * t282;
+    let t26_f = fma(-t117, t137, fma(t93, t138, fma(-t93, t133, t116 * t134)));
+    let t295 = t23 * (fma(-t125, t155, fma(-t127, t153, t26_f)) + t208);
+    let t296 = t26 * t283;
+    let t297 = t115 * t280;
+    let t298 = t26 * t281;
+    let t299 = t23 * t281;
+    let t300 = t26 * t284;
+    let t27_f = fma(t118, t139, fma(t117, t148, fma(t93, t147, t116 * t145)));
+    let t301 = t23 * (fma(-t94, t140, t27_f) + t214);
+    let t28_f = fma(t94, t141, fma(t117, t147, fma(t93, t146, t116 * t144)));
+    let t302 = t23 * (fma(-t95, t139, t28_f) + t213);
+    let t303 = t115 * t285;
+    let t304 = t26 * t286;
+    let t305 = t23 * t286;
+    let t29_f = fma(t122, t274, fma(t121, t278, fma(t120, t277, t119 * t275)));
+    let t30_f = fma(0.5, t294, fma(0.5, t293, fma(-t124, t272, t29_f)));
+    let t306 = fma(-0.5, t301, fma(0.5, t300, t30_f));
+    let t31_f = fma(t123, t272, fma(t121, t279, fma(t120, t278, t119 * t276)));
+    let t32_f = fma(0.5, t296, fma(0.5, t295, fma(-t122, t273, t31_f)));
+    let t307 = fma(-0.5, t303, fma(0.5, t302, fma(0.5, t297, t32_f)));
+    let t33_f = fma(-0.5, t298, fma(t120, t274, fma(-t121, t273, t122 * t271)));
+    let t308 = fma(-0.5, t304, t33_f);
+    let t34_f = fma(0.5, t299, fma(t119, t273, fma(-t120, t272, t124 * t271)));
+    let t309 = fma(0.5, t305, t34_f);
+    let t310 = fma(0.5, t301, fma(-0.5, t300, fma(0.5, t294, 0.5 * t293)));
+    let t311 = fma(-0.5, t298, 0.5 * t304);
+    let t312 = fma(-0.5, t305, 0.5 * t299);
+    let t313 = p.m4 + t271;
+    let t314 = t103 + t272;
+    let t315 = t104 + t273;
+    let t316 = t105 + t274;
+    let t317 = t107 + t275;
+    let t318 = t108 + t276;
+    let t319 = fma(-p.c4y, t104, p.i4yy + t106) + t277;
+    let t320 = fma(-t100, t104, fma(p.i4yz, t26, p.i4xy * t25)) + t278;
+    let t321 = fma(p.m4, t109, t280);
+    let t322 = t112 + t281;
+    let t323 = t113 + (t155 + t205);
+    let t324 = fma(-2.0 * p.c4y, t112, fma(2.0, t114, 2.0 * dq1 * t101))
+        + (fma(-2.0 * t126, t154, fma(2.0, t156, fma(-2.0, t152, 2.0 * t117 * t134)))
+            + t209);
+    let t325 = fma(-p.c4y, t113, fma(-t100, t112, fma(-t93, t101, dq1 * t102))) + t282;
+    let t326 = fma(t95, t104, fma(dq1, t108, t93 * t107)) + t284;
+    let t327 = fma(t93, t105, fma(-dq1, t104, p.m4 * t94)) + t285;
+    let t328 = fma(dq1, t103, t286);
+    let t329 = fma(-t93, t103, p.m4 * t95)
+        + (fma(t116, t140, fma(-t93, t139, p.m5 * t95)) + t217);
+    let t330 = fma(-t24, t314, fma(t92, t316, t319));
+    let t331 = fma(t92, t313, t316);
+    let t332 = fma(t24, t313, -t314);
+    let t333 = t92 * t323;
+    let t334 = t24 * t321;
+    let t335 = t92 * t322;
+    let t336 = t24 * t327;
+    let t337 = t92 * t329;
+    let t338 = t92 * t328;
+    let t35_f = fma(-t98, t314, fma(t96, t316, fma(t50, t317, 0.5 * t324)));
+    let t36_f = fma(0.5, t336, fma(-0.5, t334, fma(0.5, t333, t35_f)));
+    let t339 = fma(-0.5, t337, t36_f);
+    let t37_f = fma(t97, t314, fma(t50, t318, fma(-0.5, t326, 0.5 * t325)));
+    let t340 = fma(0.5, t338, fma(-0.5, t335, fma(-t96, t315, t37_f)));
+    let t341 = fma(t96, t313, fma(0.5, t329, 0.5 * t323));
+    let t38_f = fma(-0.5, t336, fma(-0.5, t334, fma(0.5, t333, 0.5 * t324)));
+    let t342 = fma(0.5, t337, t38_f);
+    let t343 = fma(-0.5, t329, 0.5 * t323);
+    let t344 = fma(-0.5, t321, 0.5 * t327);
+    let t345 = p.m3 + t313;
+    let t346 = t80 + t314;
+    let t347 = t81 + t315;
+    let t348 = t82 + t316;
+    let t349 = t84 + t317;
+    let t350 = t85 + t318;
+    let t351 = fma(-p.c3y, t81, p.i3yy + t83) + t319;
+    let t352 = fma(-t77, t81, fma(p.i3yz, t20, p.i3xy * t19)) + t320;
+    let t353 = fma(p.m3, t86, t321);
+    let t354 = t89 + t322;
+    let t355 = t90 + t323;
+    let t356 = fma(-2.0 * p.c3y, t89, fma(2.0, t91, 2.0 * dq1 * t78)) + t324;
+    let t357 = fma(-p.c3y, t90, fma(-t77, t89, fma(-t70, t78, dq1 * t79))) + t325;
+    let t358 = fma(t72, t81, fma(dq1, t85, t70 * t84)) + t326;
+    let t359 = fma(t70, t82, fma(-dq1, t81, p.m3 * t71)) + t327;
+    let t360 = fma(dq1, t80, t328);
+    let t361 = fma(-t70, t80, p.m3 * t72) + t329;
+    let t362 = fma(-t18, t346, fma(t69, t348, t351));
+    let t363 = fma(t69, t345, t348);
+    let t364 = fma(t18, t345, -t346);
+    let t365 = t69 * t355;
+    let t366 = t18 * t353;
+    let t367 = t69 * t354;
+    let t368 = t18 * t359;
+    let t369 = t69 * t361;
+    let t370 = t69 * t360;
+    let t39_f = fma(t74, t346, fma(t50, t350, fma(-0.5, t358, 0.5 * t357)));
+    let t371 = fma(0.5, t370, fma(-0.5, t367, fma(-t73, t347, t39_f)));
+    let t40_f = fma(-0.5, t368, fma(-0.5, t366, fma(0.5, t365, 0.5 * t356)));
+    let t372 = fma(0.5, t369, t40_f);
+    let t373 = fma(-0.5, t361, 0.5 * t355);
+    let t374 = t58 + t346;
+    let t375 = t60 + t348;
+    let t376 = t67 + t355;
+    let t377 = fma(-p.c2y, t67, fma(-t54, t66, fma(-dq2, t56, dq1 * t57))) + t357;
+    let t378 = fma(dq1, t63, dq2 * t62) + t358;
+    let t379 = -dq2 * t58 + t361;
+    let t380 = t47 * (t66 + t354);
+    let t381 = t47 * fma(dq1, t58, t360);
+    let t41_f = fma(t51, t374, fma(t50, t63 + t350, fma(-0.5, t378, 0.5 * t377)));
+    let t382 = fma(0.5, t381, fma(-0.5, t380, t41_f));
+    let t383 = fma(
+        -p.c1z,
+        p.m1 * p.c1z,
+        fma(p.m1, fma(p.c1z, p.c1z, fma(p.c1x, p.c1x, p.c1y * p.c1y)), p.i1zz),
+    )
+        + (fma(
+            -t54,
+            t60,
+            fma(t11, fma(p.i2zz, t11, p.i2xz * t13), t13 * fma(p.i2xx, t13, t55)) + t61,
+        )
+            + (fma(
+                -t77,
+                t82,
+                fma(
+                    t20,
+                    fma(p.i3zz, t20, p.i3xz * t19),
+                    t19 * fma(p.i3xz, t20, p.i3xx * t19),
+                ) + t83,
+            )
+                + (fma(
+                    -t100,
+                    t105,
+                    fma(
+                        t26,
+                        fma(p.i4zz, t26, p.i4xz * t25),
+                        t25 * fma(p.i4xz, t26, p.i4xx * t25),
+                    ) + t106,
+                ) + t279)));
+    let t384 = 0.5
         * fma(
             2.0 * p.m1,
-            fma(t62, dq1 * t61, t61 * (-dq1 * t62)),
-            fma(-2.0 * t78, t108, fma(2.0, t109, fma(-2.0, t103, 2.0 * t105)))
-                + (fma(-2.0 * t124, t154, fma(2.0, t155, fma(-2.0, t149, 2.0 * t151)))
-                    + (fma(
-                        -2.0 * t170,
-                        t200,
-                        fma(2.0, t201, fma(-2.0, t195, 2.0 * t197)),
-                    ) + t389)),
+            fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
+            fma(-2.0 * t54, t67, fma(-2.0 * dq2, t57, 2.0 * t68))
+                + (fma(-2.0 * t77, t90, fma(-2.0 * t70, t79, 2.0 * t91))
+                    + (fma(-2.0 * t100, t113, fma(-2.0 * t93, t102, 2.0 * t114)) + t283)),
         );
-    let t601 = t14 * t538;
-    let t602 = t13 * t539;
-    let t603 = t14 * t472;
-    let t604 = t13 * t473;
-    let t73_f = fma(t167, t450, fma(t164, t454, fma(t71, t453, t70 * t452)));
-    let t74_f = fma(0.5, t479, fma(0.5, t478, fma(-t166, t451, t73_f)));
-    let t75_f = fma(0.5, t494, fma(-0.5, t485, fma(0.5, t484, t74_f)));
-    let t605 = t14 * fma(-0.5, t499, fma(0.5, t498, t75_f));
-    let t76_f = fma(t165, t451, fma(t164, t456, fma(t71, t455, t70 * t453)));
-    let t77_f = fma(0.5, t481, fma(0.5, t480, fma(-t167, t449, t76_f)));
-    let t78_f = fma(-0.5, t495, fma(-0.5, t487, fma(0.5, t486, t77_f)));
-    let t606 = t13 * fma(-0.5, t501, fma(0.5, t500, t78_f));
-    let t607 = t14 * t396;
-    let t608 = t13 * t397;
-    let t79_f = fma(t216, t373, fma(t213, t377, fma(t212, t376, t211 * t375)));
-    let t80_f = fma(0.5, t403, fma(0.5, t402, fma(-t215, t374, t79_f)));
-    let t81_f = fma(-0.5, t412, fma(0.5, t411, fma(0.5, t404, t80_f)));
-    let t82_f = fma(0.5, t429, fma(-0.5, t424, fma(0.5, t423, t81_f)));
-    let t609 = t14 * fma(-0.5, t430, t82_f);
-    let t83_f = fma(t214, t374, fma(t213, t379, fma(t212, t378, t211 * t376)));
-    let t84_f = fma(0.5, t406, fma(0.5, t405, fma(-t216, t372, t83_f)));
-    let t85_f = fma(-0.5, t414, fma(0.5, t413, fma(0.5, t407, t84_f)));
-    let t86_f = fma(0.5, t431, fma(-0.5, t426, fma(0.5, t425, t85_f)));
-    let t610 = t13 * fma(-0.5, t432, t86_f);
-    let t611 = t14 * t314;
-    let t612 = t13 * t315;
-    let t613 = t14 * t359;
-    let t614 = t13 * t360;
-    let t615 = t70 * t538;
-    let t616 = t71 * t539;
-    let t87_f = fma(-0.5, t551, fma(0.5, t550, fma(0.5, t545, 0.5 * t544)));
-    let t617 = t14 * fma(0.5, t563, fma(-0.5, t562, fma(-0.5, t558, t87_f)));
-    let t88_f = fma(-0.5, t553, fma(0.5, t552, fma(0.5, t547, 0.5 * t546)));
-    let t618 = t13 * fma(0.5, t565, fma(-0.5, t564, fma(0.5, t559, t88_f)));
-    let t619 = t70 * t472;
-    let t620 = t71 * t473;
-    let t89_f = fma(-0.5, t485, fma(0.5, t484, fma(0.5, t479, 0.5 * t478)));
-    let t621 = t14 * fma(0.5, t499, fma(-0.5, t498, fma(-0.5, t494, t89_f)));
-    let t90_f = fma(-0.5, t487, fma(0.5, t486, fma(0.5, t481, 0.5 * t480)));
-    let t622 = t13 * fma(0.5, t501, fma(-0.5, t500, fma(0.5, t495, t90_f)));
-    let t623 = t70 * t396;
-    let t624 = t71 * t397;
-    let t91_f = fma(0.5, t411, fma(0.5, t404, fma(0.5, t403, 0.5 * t402)));
-    let t92_f = fma(0.5, t424, fma(-0.5, t423, fma(-0.5, t412, t91_f)));
-    let t625 = t14 * fma(0.5, t430, fma(-0.5, t429, t92_f));
-    let t93_f = fma(0.5, t413, fma(0.5, t407, fma(0.5, t406, 0.5 * t405)));
-    let t94_f = fma(0.5, t426, fma(-0.5, t425, fma(-0.5, t414, t93_f)));
-    let t626 = t13 * fma(0.5, t432, fma(-0.5, t431, t94_f));
-    let t627 = t70 * t314;
-    let t628 = t71 * t315;
-    let t629 = t14 * t365;
-    let t630 = t13 * t366;
-    let t631 = 1.0 / t599;
-    let t632 = t587 * t631;
-    let t633 = t540 * t631;
-    let t634 = t474 * t631;
-    let t635 = t398 * t631;
-    let t636 = t316 * t631;
-    let t95_f = fma(t65, t589, fma(t64, t588, fma(t13, t586, t14 * t585)));
-    let t637 = fma(-t599 * t632, t632, t95_f);
-    let t638 = 1.0 / t637;
-    let t639 = t638
-        * fma(-t599 * t632, t633, fma(t65, t542, fma(t64, t541, t601 + t602)));
-    let t640 = t638
-        * fma(-t599 * t632, t634, fma(t65, t476, fma(t64, t475, t603 + t604)));
-    let t641 = t638
-        * fma(-t599 * t632, t635, fma(t65, t400, fma(t64, t399, t607 + t608)));
-    let t642 = t638
-        * fma(-t599 * t632, t636, fma(t65, t318, fma(t64, t317, t611 + t612)));
-    let t96_f = fma(t112, t543, fma(t111, t542, fma(t110, t541, t601 + t602)));
-    let t643 = fma(-t637 * t639, t639, fma(-t599 * t633, t633, t96_f));
-    let t644 = 1.0 / t643;
-    let t97_f = fma(t112, t477, fma(t111, t476, fma(t110, t475, t603 + t604)));
-    let t645 = t644 * fma(-t637 * t639, t640, fma(-t599 * t633, t634, t97_f));
-    let t98_f = fma(t112, t401, fma(t111, t400, fma(t110, t399, t607 + t608)));
-    let t646 = t644 * fma(-t637 * t639, t641, fma(-t599 * t633, t635, t98_f));
-    let t99_f = fma(t112, t319, fma(t111, t318, fma(t110, t317, t611 + t612)));
-    let t647 = t644 * fma(-t637 * t639, t642, fma(-t599 * t633, t636, t99_f));
-    let t100_f = fma(t158, t477, fma(t157, t476, fma(t156, t475, t603 + t604)));
-    let t648 = fma(
-        -t643 * t645,
-        t645,
-        fma(-t637 * t640, t640, fma(-t599 * t634, t634, t100_f)),
+    let t385 = t50 * fma(t18, t347, t349);
+    let t386 = t50 * fma(t24, t315, t317);
+    let t387 = t50 * t287;
+    let t388 = t50 * t218;
+    let t389 = 1.0 / t383;
+    let t390 = fma(
+        -t47,
+        t59 + t347,
+        fma(-t54, t59, fma(p.i2yz, t11, p.i2xy * t13)) + t352,
+    ) * t389;
+    let t391 = fma(-t69, t347, t352) * t389;
+    let t392 = fma(-t92, t315, t320) * t389;
+    let t393 = t289 * t389;
+    let t394 = t220 * t389;
+    let t395 = fma(
+        -t383 * t390,
+        t390,
+        fma(
+            t47,
+            fma(t47, p.m2 + t345, t375),
+            fma(t47, t375, fma(-p.c2y, t59, p.i2yy + t61) + t351),
+        ),
     );
-    let t649 = 1.0 / t648;
-    let t101_f = fma(t158, t401, fma(t157, t400, fma(t156, t399, t607 + t608)));
-    let t650 = t649
-        * fma(
-            -t643 * t645,
-            t646,
-            fma(-t637 * t640, t641, fma(-t599 * t634, t635, t101_f)),
-        );
-    let t102_f = fma(t158, t319, fma(t157, t318, fma(t156, t317, t611 + t612)));
-    let t651 = t649
-        * fma(
-            -t643 * t645,
-            t647,
-            fma(-t637 * t640, t642, fma(-t599 * t634, t636, t102_f)),
-        );
-    let t103_f = fma(t202, t399, fma(t39, t398, fma(t36, t397, t33 * t396)));
-    let t104_f = fma(-t599 * t635, t635, fma(t204, t401, fma(t203, t400, t103_f)));
-    let t652 = fma(
-        -t648 * t650,
-        t650,
-        fma(-t643 * t646, t646, fma(-t637 * t641, t641, t104_f)),
+    let t396 = 1.0 / t395;
+    let t397 = t396 * fma(-t383 * t390, t391, fma(t47, t363, t362));
+    let t398 = t396 * fma(-t383 * t390, t392, fma(t47, t331, t330));
+    let t399 = t396 * fma(-t383 * t390, t393, fma(t47, t290, t288));
+    let t400 = t396 * fma(-t383 * t390, t394, fma(t47, t221, t219));
+    let t42_f = fma(-t383 * t391, t391, fma(t18, t364, fma(t69, t363, t362)));
+    let t401 = fma(-t395 * t397, t397, t42_f);
+    let t402 = 1.0 / t401;
+    let t43_f = fma(-t383 * t391, t392, fma(t18, t332, fma(t69, t331, t330)));
+    let t403 = t402 * fma(-t395 * t397, t398, t43_f);
+    let t44_f = fma(-t383 * t391, t393, fma(t18, t292, fma(t69, t290, t288)));
+    let t404 = t402 * fma(-t395 * t397, t399, t44_f);
+    let t45_f = fma(-t383 * t391, t394, fma(t18, t223, fma(t69, t221, t219)));
+    let t405 = t402 * fma(-t395 * t397, t400, t45_f);
+    let t46_f = fma(-t383 * t392, t392, fma(t24, t332, fma(t92, t331, t330)));
+    let t406 = fma(-t401 * t403, t403, fma(-t395 * t398, t398, t46_f));
+    let t407 = 1.0 / t406;
+    let t47_f = fma(-t383 * t392, t393, fma(t24, t292, fma(t92, t290, t288)));
+    let t408 = t407 * fma(-t401 * t403, t404, fma(-t395 * t398, t399, t47_f));
+    let t48_f = fma(-t383 * t392, t394, fma(t24, t223, fma(t92, t221, t219)));
+    let t409 = t407 * fma(-t401 * t403, t405, fma(-t395 * t398, t400, t48_f));
+    let t49_f = fma(-t383 * t393, t393, fma(t115, t291, fma(t26, t289, t23 * t287)));
+    let t410 = fma(
+        -t406 * t408,
+        t408,
+        fma(-t401 * t404, t404, fma(-t395 * t399, t399, t49_f)),
     );
-    let t653 = 1.0 / t652;
-    let t105_f = fma(t202, t317, fma(t39, t316, fma(t36, t315, t33 * t314)));
-    let t106_f = fma(-t599 * t635, t636, fma(t204, t319, fma(t203, t318, t105_f)));
-    let t654 = t653
+    let t411 = 1.0 / t410;
+    let t50_f = fma(-t383 * t393, t394, fma(t115, t222, fma(t26, t220, t23 * t218)));
+    let t412 = t411
         * fma(
-            -t648 * t650,
-            t651,
-            fma(-t643 * t646, t647, fma(-t637 * t641, t642, t106_f)),
+            -t406 * t408,
+            t409,
+            fma(-t401 * t404, t405, fma(-t395 * t399, t400, t50_f)),
         );
-    let t107_f = fma(
-        -t637 * t642,
-        t642,
-        fma(-t599 * t636, t636, fma(p.m6, t11 + t12, p.i6xx)),
+    let t51_f = fma(
+        -t395 * t400,
+        t400,
+        fma(-t383 * t394, t394, fma(p.m6, t9 + t10, p.i6xx)),
     );
-    let t655 = 1.0
+    let t413 = 1.0
         / fma(
-            -t652 * t654,
-            t654,
-            fma(-t648 * t651, t651, fma(-t643 * t647, t647, t107_f)),
+            -t410 * t412,
+            t412,
+            fma(-t406 * t409, t409, fma(-t401 * t405, t405, t51_f)),
         );
-    let t656 = -t632;
-    let t657 = fma(-t639, t656, -t633);
-    let t658 = -t639;
-    let t659 = fma(-t645, t657, fma(-t640, t656, -t634));
-    let t660 = fma(-t645, t658, -t640);
-    let t661 = -t645;
-    let t662 = fma(-t650, t659, fma(-t646, t657, fma(-t641, t656, -t635)));
-    let t663 = fma(-t650, t660, fma(-t646, t658, -t641));
-    let t664 = fma(-t650, t661, -t646);
-    let t665 = -t650;
-    let t108_f = fma(-t651, t659, fma(-t647, t657, fma(-t642, t656, -t636)));
-    let t666 = fma(-t654, t662, t108_f);
-    let t667 = fma(-t654, t663, fma(-t651, t660, fma(-t647, t658, -t642)));
-    let t668 = fma(-t654, t664, fma(-t651, t661, -t647));
-    let t669 = fma(-t654, t665, -t651);
-    let t670 = -t654;
-    let t109_f = fma(
-        t653 * t662,
-        t663,
-        fma(t649 * t659, t660, fma(t644 * t657, t658, t638 * t656)),
+    let t414 = -t390;
+    let t415 = fma(-t397, t414, -t391);
+    let t416 = -t397;
+    let t417 = fma(-t403, t415, fma(-t398, t414, -t392));
+    let t418 = fma(-t403, t416, -t398);
+    let t419 = -t403;
+    let t420 = fma(-t408, t417, fma(-t404, t415, fma(-t399, t414, -t393)));
+    let t421 = fma(-t408, t418, fma(-t404, t416, -t399));
+    let t422 = fma(-t408, t419, -t404);
+    let t423 = -t408;
+    let t52_f = fma(-t409, t417, fma(-t405, t415, fma(-t400, t414, -t394)));
+    let t424 = fma(-t412, t420, t52_f);
+    let t425 = fma(-t412, t421, fma(-t409, t418, fma(-t405, t416, -t400)));
+    let t426 = fma(-t412, t422, fma(-t409, t419, -t405));
+    let t427 = fma(-t412, t423, -t409);
+    let t428 = -t412;
+    let t53_f = fma(
+        t411 * t420,
+        t421,
+        fma(t407 * t417, t418, fma(t402 * t415, t416, t396 * t414)),
     );
-    let t671 = fma(t655 * t666, t667, t109_f);
-    let t672 = fma(
-        t655 * t666,
-        t668,
-        fma(t653 * t662, t664, fma(t649 * t659, t661, t644 * t657)),
+    let t429 = fma(t413 * t424, t425, t53_f);
+    let t430 = fma(
+        t413 * t424,
+        t426,
+        fma(t411 * t420, t422, fma(t407 * t417, t419, t402 * t415)),
     );
-    let t673 = fma(t655 * t666, t669, fma(t653 * t662, t665, t649 * t659));
-    let t674 = fma(t655 * t666, t670, t653 * t662);
-    let t675 = t655 * t666;
-    let t676 = fma(
-        t655 * t667,
-        t668,
-        fma(t653 * t663, t664, fma(t649 * t660, t661, t644 * t658)),
+    let t431 = fma(t413 * t424, t427, fma(t411 * t420, t423, t407 * t417));
+    let t432 = fma(t413 * t424, t428, t411 * t420);
+    let t433 = t413 * t424;
+    let t434 = fma(
+        t413 * t425,
+        t426,
+        fma(t411 * t421, t422, fma(t407 * t418, t419, t402 * t416)),
     );
-    let t677 = fma(t655 * t667, t669, fma(t653 * t663, t665, t649 * t660));
-    let t678 = fma(t655 * t667, t670, t653 * t663);
-    let t679 = t655 * t667;
-    let t680 = fma(t655 * t668, t669, fma(t653 * t664, t665, t649 * t661));
-    let t681 = fma(t655 * t668, t670, t653 * t664);
-    let t682 = t655 * t668;
-    let t683 = fma(t655 * t669, t670, t653 * t665);
-    let t684 = t655 * t669;
-    let t685 = t655 * t670;
-    let t110_f = fma(-0.5, t593, fma(0.5, t592, fma(0.5, t591, 0.5 * t590)));
-    let t111_f = fma(-0.5, t596, fma(0.5, t595, fma(-0.5, t594, t110_f)));
-    let t686 = fma(-t600, t632, fma(0.5, t597, t111_f));
-    let t112_f = fma(-0.5, t555, fma(0.5, t554, fma(0.5, t549, 0.5 * t548)));
-    let t113_f = fma(-0.5, t566, fma(0.5, t561, fma(-0.5, t560, t112_f)));
-    let t687 = fma(-t639, t686, fma(-t600, t633, fma(0.5, t567, t113_f)));
-    let t114_f = fma(-0.5, t489, fma(0.5, t488, fma(0.5, t483, 0.5 * t482)));
-    let t115_f = fma(-0.5, t502, fma(0.5, t497, fma(-0.5, t496, t114_f)));
-    let t688 = fma(
-        -t645,
-        t687,
-        fma(-t640, t686, fma(-t600, t634, fma(0.5, t503, t115_f))),
+    let t435 = fma(t413 * t425, t427, fma(t411 * t421, t423, t407 * t418));
+    let t436 = fma(t413 * t425, t428, t411 * t421);
+    let t437 = t413 * t425;
+    let t438 = fma(t413 * t426, t427, fma(t411 * t422, t423, t407 * t419));
+    let t439 = fma(t413 * t426, t428, t411 * t422);
+    let t440 = t413 * t426;
+    let t441 = fma(t413 * t427, t428, t411 * t423);
+    let t442 = t413 * t427;
+    let t443 = t413 * t428;
+    let t444 = fma(
+        -t384,
+        t390,
+        fma(-0.5, t381, fma(-0.5, t380, fma(0.5, t378, 0.5 * t377))),
     );
-    let t116_f = fma(0.5, t415, fma(0.5, t410, fma(0.5, t409, 0.5 * t408)));
-    let t117_f = fma(0.5, t428, fma(-0.5, t427, fma(-0.5, t416, t116_f)));
-    let t118_f = fma(
-        -t646,
-        t687,
-        fma(-t641, t686, fma(-t600, t635, fma(0.5, t434, fma(-0.5, t433, t117_f)))),
+    let t445 = fma(
+        -t397,
+        t444,
+        fma(-t384, t391, fma(-0.5, t370, fma(-0.5, t367, fma(0.5, t358, 0.5 * t357)))),
     );
-    let t689 = fma(-t650, t688, t118_f);
-    let t119_f = fma(-t647, t687, fma(-t642, t686, fma(-t600, t636, t367)));
-    let t690 = t655 * fma(-t654, t689, fma(-t651, t688, t119_f));
-    let t691 = fma(-t654, t690, t653 * t689);
-    let t692 = fma(-t651, t690, fma(-t650, t691, t649 * t688));
-    let t693 = fma(-t647, t690, fma(-t646, t691, fma(-t645, t692, t644 * t687)));
-    let t120_f = fma(-t641, t691, fma(-t640, t692, fma(-t639, t693, t638 * t686)));
-    let t694 = fma(-t642, t690, t120_f);
-    let t121_f = fma(
-        -0.5 * t13,
-        t583,
+    let t446 = fma(
+        -t403,
+        t445,
         fma(
-            -0.5 * t65,
-            t581,
+            -t398,
+            t444,
             fma(
-                0.5 * t13,
-                t582,
-                0.5 * t14
-                    * (fma(-2.0 * t76, t106, fma(2.0, t109, fma(-2.0, t104, 2.0 * t103)))
-                        + t527),
+                -t384,
+                t392,
+                fma(-0.5, t338, fma(-0.5, t335, fma(0.5, t326, 0.5 * t325))),
             ),
         ),
     );
-    let t122_f = fma(
-        0.5 * t14,
-        t583,
+    let t54_f = fma(-0.5, t302, fma(0.5, t297, fma(0.5, t296, 0.5 * t295)));
+    let t55_f = fma(
+        -t404,
+        t445,
+        fma(-t399, t444, fma(-t384, t393, fma(0.5, t303, t54_f))),
+    );
+    let t447 = fma(-t408, t446, t55_f);
+    let t56_f = fma(-t405, t445, fma(-t400, t444, fma(-t384, t394, t268)));
+    let t448 = t413 * fma(-t412, t447, fma(-t409, t446, t56_f));
+    let t449 = fma(-t412, t448, t411 * t447);
+    let t450 = fma(-t409, t448, fma(-t408, t449, t407 * t446));
+    let t451 = fma(-t405, t448, fma(-t404, t449, fma(-t403, t450, t402 * t445)));
+    let t57_f = fma(-t399, t449, fma(-t398, t450, fma(-t397, t451, t396 * t444)));
+    let t452 = fma(-t400, t448, t57_f);
+    let t58_f = fma(
+        t47,
+        fma(-0.5, t379, 0.5 * t376),
         fma(
-            0.5 * t64,
-            t581,
+            t52,
+            -t374,
             fma(
-                0.5 * t13,
-                fma(-2.0 * t77, t107, fma(2.0, t109, fma(-2.0, t105, 2.0 * t104)))
-                    + t530,
-                0.5 * t14 * t582,
-            ),
-        ),
-    );
-    let t123_f = fma(t73, t588, fma(t72, t587, fma(t71, t586, t70 * t585)));
-    let t124_f = fma(
-        t14,
-        fma(-0.5 * t65, t584, t121_f),
-        fma(t75, fma(-t13, t574, t14 * t575), fma(t74, t589, t123_f)),
-    );
-    let t125_f = fma(
-        t65,
-        fma(-0.5 * t14, t581, 0.5 * t14 * t584),
-        fma(
-            t64,
-            fma(-0.5 * t13, t584, 0.5 * t13 * t581),
-            fma(t13, fma(0.5 * t64, t584, t122_f), t124_f),
-        ),
-    );
-    let t695 = fma(-t598, t632, t125_f);
-    let t126_f = fma(t74, t542, fma(t73, t541, fma(t72, t540, t615 + t616)));
-    let t127_f = fma(t65, t572, fma(t64, t571, fma(t75, t543, t126_f) + t617 + t618));
-    let t696 = fma(-t639, t695, fma(-t598, t633, t127_f));
-    let t128_f = fma(t74, t476, fma(t73, t475, fma(t72, t474, t619 + t620)));
-    let t129_f = fma(t65, t512, fma(t64, t511, fma(t75, t477, t128_f) + t621 + t622));
-    let t697 = fma(-t645, t696, fma(-t640, t695, fma(-t598, t634, t129_f)));
-    let t130_f = fma(t74, t400, fma(t73, t399, fma(t72, t398, t623 + t624)));
-    let t131_f = fma(t65, t446, fma(t64, t445, fma(t75, t401, t130_f) + t625 + t626));
-    let t132_f = fma(-t646, t696, fma(-t641, t695, fma(-t598, t635, t131_f)));
-    let t698 = fma(-t650, t697, t132_f);
-    let t133_f = fma(t74, t318, fma(t73, t317, fma(t72, t316, t627 + t628)));
-    let t134_f = fma(t65, t369, fma(t64, t368, fma(t75, t319, t133_f) + t629 + t630));
-    let t135_f = fma(-t647, t696, fma(-t642, t695, fma(-t598, t636, t134_f)));
-    let t699 = t655 * fma(-t654, t698, fma(-t651, t697, t135_f));
-    let t700 = fma(-t654, t699, t653 * t698);
-    let t701 = fma(-t651, t699, fma(-t650, t700, t649 * t697));
-    let t702 = fma(-t647, t699, fma(-t646, t700, fma(-t645, t701, t644 * t696)));
-    let t136_f = fma(-t641, t700, fma(-t640, t701, fma(-t639, t702, t638 * t695)));
-    let t703 = fma(-t642, t699, t136_f);
-    let t137_f = fma(t121, t516, fma(t118, t520, fma(t71, t519, t70 * t518)));
-    let t138_f = fma(0.5, t545, fma(0.5, t544, fma(-t120, t517, t137_f)));
-    let t139_f = fma(0.5, t558, fma(-0.5, t551, fma(0.5, t550, t138_f)));
-    let t140_f = fma(t119, t517, fma(t118, t522, fma(t71, t521, t70 * t519)));
-    let t141_f = fma(0.5, t547, fma(0.5, t546, fma(-t121, t515, t140_f)));
-    let t142_f = fma(-0.5, t559, fma(-0.5, t553, fma(0.5, t552, t141_f)));
-    let t143_f = fma(0.5, t556, fma(t71, t517, fma(-t118, t516, t119 * t514)));
-    let t144_f = fma(-0.5, t557, fma(t118, t515, fma(-t70, t517, t120 * t514)));
-    let t145_f = fma(
-        t65,
-        fma(-0.5, t569, t144_f),
-        fma(
-            t64,
-            fma(0.5, t568, t143_f),
-            fma(
-                t13,
-                fma(-0.5, t565, fma(0.5, t564, t142_f)),
-                t14 * fma(-0.5, t563, fma(0.5, t562, t139_f)),
-            ),
-        ),
-    );
-    let t704 = fma(-t570, t632, t145_f);
-    let t146_f = fma(
-        t120,
-        t542,
-        fma(t119, t541, fma(t118, t540, t615 + t616 + t617 + t618)),
-    );
-    let t147_f = fma(t111, t572, fma(t110, t571, fma(t121, t543, t146_f)));
-    let t705 = fma(
-        -t639,
-        t704,
-        fma(
-            -t570,
-            t633,
-            fma(
-                t112,
+                t50,
+                t62 + t349,
                 fma(
-                    0.5 * t13,
-                    t535,
-                    fma(-0.5 * t14, t536, fma(-0.5 * t13, t524, 0.5 * t14 * t525)),
+                    0.5 * t47,
+                    t379,
+                    fma(
+                        0.5 * t47,
+                        t376,
+                        0.5
+                            * (fma(-2.0 * p.c2y, t66, fma(2.0, t68, 2.0 * dq1 * t56))
+                                + t356),
+                    ),
                 ),
-                t147_f,
             ),
         ),
     );
-    let t148_f = fma(
-        t120,
-        t476,
-        fma(t119, t475, fma(t118, t474, t619 + t620 + t621 + t622)),
+    let t453 = fma(-t382, t390, t58_f);
+    let t59_f = fma(-t382, t391, fma(t47, t373, fma(t52, t364, t372 + t385)));
+    let t454 = fma(-t397, t453, t59_f);
+    let t60_f = fma(-t382, t392, fma(t47, t343, fma(t52, t332, t342 + t386)));
+    let t455 = fma(-t403, t454, fma(-t398, t453, t60_f));
+    let t61_f = fma(t47, t311, fma(t52, t292, fma(t51, t291, t310 + t387)));
+    let t62_f = fma(-t404, t454, fma(-t399, t453, fma(-t382, t393, t61_f)));
+    let t456 = fma(-t408, t455, t62_f);
+    let t63_f = fma(t47, t269, fma(t52, t223, fma(t51, t222, t267 + t388)));
+    let t64_f = fma(-t405, t454, fma(-t400, t453, fma(-t382, t394, t63_f)));
+    let t457 = t413 * fma(-t412, t456, fma(-t409, t455, t64_f));
+    let t458 = fma(-t412, t457, t411 * t456);
+    let t459 = fma(-t409, t457, fma(-t408, t458, t407 * t455));
+    let t460 = fma(-t405, t457, fma(-t404, t458, fma(-t403, t459, t402 * t454)));
+    let t65_f = fma(-t399, t458, fma(-t398, t459, fma(-t397, t460, t396 * t453)));
+    let t461 = fma(-t400, t457, t65_f);
+    let t66_f = fma(-t75, t346, fma(t73, t348, fma(t50, t349, 0.5 * t356)));
+    let t67_f = fma(0.5, t368, fma(-0.5, t366, fma(0.5, t365, t66_f)));
+    let t462 = fma(
+        -t371,
+        t390,
+        fma(t47, fma(t73, t345, fma(0.5, t361, 0.5 * t355)), fma(-0.5, t369, t67_f)),
     );
-    let t149_f = fma(t111, t512, fma(t110, t511, fma(t121, t477, t148_f)));
-    let t150_f = fma(-t640, t704, fma(-t570, t634, fma(t112, t513, t149_f)));
-    let t706 = fma(-t645, t705, t150_f);
-    let t151_f = fma(
-        t120,
-        t400,
-        fma(t119, t399, fma(t118, t398, t623 + t624 + t625 + t626)),
+    let t68_f = fma(t69, t373, fma(t75, t364, fma(t73, t363, t372 + t385)));
+    let t463 = fma(
+        -t397,
+        t462,
+        fma(-t371, t391, fma(t18, fma(-0.5, t353, 0.5 * t359), t68_f)),
     );
-    let t152_f = fma(t111, t446, fma(t110, t445, fma(t121, t401, t151_f)));
-    let t153_f = fma(-t641, t704, fma(-t570, t635, fma(t112, t447, t152_f)));
-    let t707 = fma(-t650, t706, fma(-t646, t705, t153_f));
-    let t154_f = fma(
-        t120,
-        t318,
-        fma(t119, t317, fma(t118, t316, t627 + t628 + t629 + t630)),
-    );
-    let t155_f = fma(t111, t369, fma(t110, t368, fma(t121, t319, t154_f)));
-    let t156_f = fma(-t642, t704, fma(-t570, t636, fma(t112, t370, t155_f)));
-    let t708 = t655 * fma(-t654, t707, fma(-t651, t706, fma(-t647, t705, t156_f)));
-    let t709 = fma(-t654, t708, t653 * t707);
-    let t710 = fma(-t651, t708, fma(-t650, t709, t649 * t706));
-    let t711 = fma(-t647, t708, fma(-t646, t709, fma(-t645, t710, t644 * t705)));
-    let t157_f = fma(-t641, t709, fma(-t640, t710, fma(-t639, t711, t638 * t704)));
-    let t712 = fma(-t642, t708, t157_f);
-    let t713 = fma(-t508, t632, fma(t65, t510, fma(t64, t509, t605 + t606)));
-    let t158_f = fma(-0.5, t492, fma(t70, t450, fma(-t71, t449, t167 * t448)));
-    let t159_f = fma(
-        t112,
-        fma(-0.5, t507, fma(0.5, t506, fma(0.5, t493, t158_f))),
-        fma(t111, t510, fma(t110, t509, t605 + t606)),
-    );
-    let t714 = fma(-t639, t713, fma(-t508, t633, t159_f));
-    let t160_f = fma(
-        t166,
-        t476,
-        fma(t165, t475, fma(t164, t474, t619 + t620 + t621 + t622)),
-    );
-    let t161_f = fma(t157, t512, fma(t156, t511, fma(t167, t477, t160_f)));
-    let t162_f = fma(-t640, t713, fma(-t508, t634, fma(t158, t513, t161_f)));
-    let t715 = fma(-t645, t714, t162_f);
-    let t163_f = fma(
-        t166,
-        t400,
-        fma(t165, t399, fma(t164, t398, t623 + t624 + t625 + t626)),
-    );
-    let t164_f = fma(t157, t446, fma(t156, t445, fma(t167, t401, t163_f)));
-    let t165_f = fma(-t641, t713, fma(-t508, t635, fma(t158, t447, t164_f)));
-    let t716 = fma(-t650, t715, fma(-t646, t714, t165_f));
-    let t166_f = fma(
-        t166,
-        t318,
-        fma(t165, t317, fma(t164, t316, t627 + t628 + t629 + t630)),
-    );
-    let t167_f = fma(t157, t369, fma(t156, t368, fma(t167, t319, t166_f)));
-    let t168_f = fma(-t642, t713, fma(-t508, t636, fma(t158, t370, t167_f)));
-    let t717 = t655 * fma(-t654, t716, fma(-t651, t715, fma(-t647, t714, t168_f)));
-    let t718 = fma(-t654, t717, t653 * t716);
-    let t719 = fma(-t651, t717, fma(-t650, t718, t649 * t715));
-    let t720 = fma(-t647, t717, fma(-t646, t718, fma(-t645, t719, t644 * t714)));
-    let t169_f = fma(-t641, t718, fma(-t640, t719, fma(-t639, t720, t638 * t713)));
-    let t721 = fma(-t642, t717, t169_f);
-    let t722 = fma(-t441, t632, fma(t65, t443, fma(t64, t442, t609 + t610)));
-    let t170_f = fma(t112, t444, fma(t111, t443, fma(t110, t442, t609 + t610)));
-    let t723 = fma(-t639, t722, fma(-t441, t633, t170_f));
-    let t171_f = fma(t158, t444, fma(t157, t443, fma(t156, t442, t609 + t610)));
-    let t724 = fma(-t645, t723, fma(-t640, t722, fma(-t441, t634, t171_f)));
-    let t172_f = fma(
-        -t646,
-        t723,
+    let t69_f = fma(t69, t343, fma(t75, t332, fma(t73, t331, t342 + t386)));
+    let t70_f = fma(-t398, t462, fma(-t371, t392, fma(t18, t344, t69_f)));
+    let t464 = fma(-t403, t463, t70_f);
+    let t71_f = fma(t75, t292, fma(t74, t291, fma(t73, t290, t310 + t387)));
+    let t72_f = fma(-t371, t393, fma(t18, t312, fma(t69, t311, t71_f)));
+    let t465 = fma(-t408, t464, fma(-t404, t463, fma(-t399, t462, t72_f)));
+    let t73_f = fma(t75, t223, fma(t74, t222, fma(t73, t221, t267 + t388)));
+    let t74_f = fma(-t371, t394, fma(t18, t270, fma(t69, t269, t73_f)));
+    let t75_f = fma(-t409, t464, fma(-t405, t463, fma(-t400, t462, t74_f)));
+    let t466 = t413 * fma(-t412, t465, t75_f);
+    let t467 = fma(-t412, t466, t411 * t465);
+    let t468 = fma(-t409, t466, fma(-t408, t467, t407 * t464));
+    let t469 = fma(-t405, t466, fma(-t404, t467, fma(-t403, t468, t402 * t463)));
+    let t76_f = fma(-t399, t467, fma(-t398, t468, fma(-t397, t469, t396 * t462)));
+    let t470 = fma(-t400, t466, t76_f);
+    let t471 = fma(-t340, t390, fma(t47, t341, t339));
+    let t77_f = fma(
+        -t340,
+        t391,
         fma(
-            -t641,
-            t722,
+            t18,
+            fma(t50, t315, fma(-0.5, t327, fma(-0.5, t321, t98 * t313))),
+            fma(t69, t341, t339),
+        ),
+    );
+    let t472 = fma(-t397, t471, t77_f);
+    let t78_f = fma(t92, t343, fma(t98, t332, fma(t96, t331, t342 + t386)));
+    let t79_f = fma(-t398, t471, fma(-t340, t392, fma(t24, t344, t78_f)));
+    let t473 = fma(-t403, t472, t79_f);
+    let t80_f = fma(t98, t292, fma(t97, t291, fma(t96, t290, t310 + t387)));
+    let t81_f = fma(-t340, t393, fma(t24, t312, fma(t92, t311, t80_f)));
+    let t474 = fma(-t408, t473, fma(-t404, t472, fma(-t399, t471, t81_f)));
+    let t82_f = fma(t98, t223, fma(t97, t222, fma(t96, t221, t267 + t388)));
+    let t83_f = fma(-t340, t394, fma(t24, t270, fma(t92, t269, t82_f)));
+    let t84_f = fma(-t409, t473, fma(-t405, t472, fma(-t400, t471, t83_f)));
+    let t475 = t413 * fma(-t412, t474, t84_f);
+    let t476 = fma(-t412, t475, t411 * t474);
+    let t477 = fma(-t409, t475, fma(-t408, t476, t407 * t473));
+    let t478 = fma(-t405, t475, fma(-t404, t476, fma(-t403, t477, t402 * t472)));
+    let t85_f = fma(-t399, t476, fma(-t398, t477, fma(-t397, t478, t396 * t471)));
+    let t479 = fma(-t400, t475, t85_f);
+    let t480 = fma(-t307, t390, fma(t47, t308, t306));
+    let t86_f = fma(-t307, t391, fma(t18, t309, fma(t69, t308, t306)));
+    let t481 = fma(-t397, t480, t86_f);
+    let t87_f = fma(-t307, t392, fma(t24, t309, fma(t92, t308, t306)));
+    let t482 = fma(-t403, t481, fma(-t398, t480, t87_f));
+    let t88_f = fma(
+        -t404,
+        t481,
+        fma(
+            -t399,
+            t480,
             fma(
-                -t441,
-                t635,
+                -t307,
+                t393,
                 dq6
                     * fma(
-                        0.5 * t10,
-                        fma(-2.0 * t10, t60, t9 * t59),
-                        0.5 * t9 * fma(2.0 * t9, t60, t10 * t59),
+                        0.5 * t8,
+                        fma(-2.0 * t8, t46, t7 * t45),
+                        0.5 * t7 * fma(2.0 * t7, t46, t8 * t45),
                     ),
             ),
         ),
     );
-    let t725 = fma(-t650, t724, t172_f);
-    let t173_f = fma(t214, t317, fma(t213, t316, fma(t212, t315, t211 * t314)));
-    let t174_f = fma(t33, t365, fma(t216, t319, fma(t215, t318, t173_f)));
-    let t175_f = fma(t202, t368, fma(t39, t367, fma(t36, t366, t174_f)));
-    let t176_f = fma(-t441, t636, fma(t204, t370, fma(t203, t369, t175_f)));
-    let t177_f = fma(-t651, t724, fma(-t647, t723, fma(-t642, t722, t176_f)));
-    let t726 = t655 * fma(-t654, t725, t177_f);
-    let t727 = fma(-t654, t726, t653 * t725);
-    let t728 = fma(-t651, t726, fma(-t650, t727, t649 * t724));
-    let t729 = fma(-t647, t726, fma(-t646, t727, fma(-t645, t728, t644 * t723)));
-    let t178_f = fma(-t641, t727, fma(-t640, t728, fma(-t639, t729, t638 * t722)));
-    let t730 = fma(-t642, t726, t178_f);
-    let t731 = fma(-t361, t632, fma(t65, t363, fma(t64, t362, t613 + t614)));
-    let t179_f = fma(t112, t364, fma(t111, t363, fma(t110, t362, t613 + t614)));
-    let t732 = fma(-t639, t731, fma(-t361, t633, t179_f));
-    let t180_f = fma(t158, t364, fma(t157, t363, fma(t156, t362, t613 + t614)));
-    let t733 = fma(-t645, t732, fma(-t640, t731, fma(-t361, t634, t180_f)));
-    let t181_f = fma(t202, t362, fma(t39, t361, fma(t36, t360, t33 * t359)));
-    let t182_f = fma(-t361, t635, fma(t204, t364, fma(t203, t363, t181_f)));
-    let t734 = fma(-t650, t733, fma(-t646, t732, fma(-t641, t731, t182_f)));
-    let t183_f = fma(-t651, t733, fma(-t647, t732, fma(-t642, t731, -t361 * t636)));
-    let t735 = t655 * fma(-t654, t734, t183_f);
-    let t736 = fma(-t654, t735, t653 * t734);
-    let t737 = fma(-t651, t735, fma(-t650, t736, t649 * t733));
-    let t738 = fma(-t647, t735, fma(-t646, t736, fma(-t645, t737, t644 * t732)));
-    let t184_f = fma(-t641, t736, fma(-t640, t737, fma(-t639, t738, t638 * t731)));
-    let t739 = fma(-t642, t735, t184_f);
-    let t185_f = fma(-t634, t692, fma(-t633, t693, fma(-t632, t694, t600 * t631)));
-    let t186_f = fma(-t634, t701, fma(-t633, t702, fma(-t632, t703, t598 * t631)));
-    let t187_f = fma(-t634, t710, fma(-t633, t711, fma(-t632, t712, t570 * t631)));
-    let t188_f = fma(-t634, t719, fma(-t633, t720, fma(-t632, t721, t508 * t631)));
-    let t189_f = fma(-t634, t728, fma(-t633, t729, fma(-t632, t730, t441 * t631)));
-    let t190_f = fma(-t634, t737, fma(-t633, t738, fma(-t632, t739, t361 * t631)));
-    let t191_f = fma(
-        t649 * t659,
-        t659,
-        fma(t644 * t657, t657, fma(t638 * t656, t656, t631)),
+    let t483 = fma(-t408, t482, t88_f);
+    let t89_f = fma(0.5, t233, fma(0.5, t226, fma(0.5, t225, 0.5 * t224)));
+    let t90_f = fma(0.5, t246, fma(-0.5, t245, fma(-0.5, t234, t89_f)));
+    let t91_f = fma(t122, t221, fma(t121, t220, fma(t120, t219, t119 * t218)));
+    let t92_f = fma(
+        t23,
+        fma(0.5, t252, fma(-0.5, t251, t90_f)),
+        fma(t124, t223, fma(t123, t222, t91_f)),
     );
-    let t192_f = fma(
-        t653 * t663,
-        t663,
-        fma(t649 * t660, t660, fma(t644 * t658, t658, t638)),
+    let t93_f = fma(
+        -t307,
+        t394,
+        fma(
+            t115,
+            fma(0.5, t260, fma(-0.5, t259, fma(-0.5, t241, 0.5 * t242))),
+            fma(t26, t268, t92_f),
+        ),
+    );
+    let t94_f = fma(-t409, t482, fma(-t405, t481, fma(-t400, t480, t93_f)));
+    let t484 = t413 * fma(-t412, t483, t94_f);
+    let t485 = fma(-t412, t484, t411 * t483);
+    let t486 = fma(-t409, t484, fma(-t408, t485, t407 * t482));
+    let t487 = fma(-t405, t484, fma(-t404, t485, fma(-t403, t486, t402 * t481)));
+    let t95_f = fma(-t399, t485, fma(-t398, t486, fma(-t397, t487, t396 * t480)));
+    let t488 = fma(-t400, t484, t95_f);
+    let t489 = fma(-t264, t390, fma(t47, t265, t263));
+    let t96_f = fma(-t264, t391, fma(t18, t266, fma(t69, t265, t263)));
+    let t490 = fma(-t397, t489, t96_f);
+    let t97_f = fma(-t264, t392, fma(t24, t266, fma(t92, t265, t263)));
+    let t491 = fma(-t403, t490, fma(-t398, t489, t97_f));
+    let t98_f = fma(t171, t188, fma(t168, t193, fma(t167, t192, t166 * t191)));
+    let t99_f = fma(0.5, t225, fma(0.5, t224, fma(-t170, t189, t98_f)));
+    let t100_f = fma(-0.5, t234, fma(0.5, t233, fma(0.5, t226, t99_f)));
+    let t101_f = fma(0.5, t251, fma(-0.5, t246, fma(0.5, t245, t100_f)));
+    let t102_f = fma(-0.5, t241, fma(t168, t187, fma(-t166, t189, p.m6 * t170)));
+    let t103_f = fma(
+        -t264,
+        t393,
+        fma(
+            t115,
+            fma(-0.5, t260, fma(0.5, t259, fma(0.5, t242, t102_f))),
+            fma(t26, t264, t23 * fma(-0.5, t252, t101_f)),
+        ),
+    );
+    let t492 = fma(-t408, t491, fma(-t404, t490, fma(-t399, t489, t103_f)));
+    let t104_f = fma(-t409, t491, fma(-t405, t490, fma(-t400, t489, -t264 * t394)));
+    let t493 = t413 * fma(-t412, t492, t104_f);
+    let t494 = fma(-t412, t493, t411 * t492);
+    let t495 = fma(-t409, t493, fma(-t408, t494, t407 * t491));
+    let t496 = fma(-t405, t493, fma(-t404, t494, fma(-t403, t495, t402 * t490)));
+    let t105_f = fma(-t399, t494, fma(-t398, t495, fma(-t397, t496, t396 * t489)));
+    let t497 = fma(-t400, t493, t105_f);
+    let t106_f = fma(-t392, t450, fma(-t391, t451, fma(-t390, t452, t384 * t389)));
+    let t107_f = fma(-t392, t459, fma(-t391, t460, fma(-t390, t461, t382 * t389)));
+    let t108_f = fma(-t392, t468, fma(-t391, t469, fma(-t390, t470, t371 * t389)));
+    let t109_f = fma(-t392, t477, fma(-t391, t478, fma(-t390, t479, t340 * t389)));
+    let t110_f = fma(-t392, t486, fma(-t391, t487, fma(-t390, t488, t307 * t389)));
+    let t111_f = fma(-t392, t495, fma(-t391, t496, fma(-t390, t497, t264 * t389)));
+    let t112_f = fma(
+        t407 * t417,
+        t417,
+        fma(t402 * t415, t415, fma(t396 * t414, t414, t389)),
+    );
+    let t113_f = fma(
+        t411 * t421,
+        t421,
+        fma(t407 * t418, t418, fma(t402 * t416, t416, t396)),
     );
     (
         [
@@ -4406,18 +3030,18 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -fma(-t636, t690, fma(-t635, t691, t185_f)),
-                -fma(-t636, t699, fma(-t635, t700, t186_f)),
-                -fma(-t636, t708, fma(-t635, t709, t187_f)),
-                -fma(-t636, t717, fma(-t635, t718, t188_f)),
-                -fma(-t636, t726, fma(-t635, t727, t189_f)),
-                -fma(-t636, t735, fma(-t635, t736, t190_f)),
+                -fma(-t394, t448, fma(-t393, t449, t106_f)),
+                -fma(-t394, t457, fma(-t393, t458, t107_f)),
+                -fma(-t394, t466, fma(-t393, t467, t108_f)),
+                -fma(-t394, t475, fma(-t393, t476, t109_f)),
+                -fma(-t394, t484, fma(-t393, t485, t110_f)),
+                -fma(-t394, t493, fma(-t393, t494, t111_f)),
             ],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t694, -t703, -t712, -t721, -t730, -t739],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t693, -t702, -t711, -t720, -t729, -t738],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t692, -t701, -t710, -t719, -t728, -t737],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t691, -t700, -t709, -t718, -t727, -t736],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t690, -t699, -t708, -t717, -t726, -t735],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t452, -t461, -t470, -t479, -t488, -t497],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t451, -t460, -t469, -t478, -t487, -t496],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t450, -t459, -t468, -t477, -t486, -t495],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t449, -t458, -t467, -t476, -t485, -t494],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t448, -t457, -t466, -t475, -t484, -t493],
         ],
         [
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -4427,42 +3051,41 @@ pub fn state_matrices(
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [
-                fma(t655 * t666, t666, fma(t653 * t662, t662, t191_f)),
-                t671,
-                t672,
-                t673,
-                t674,
-                t675,
+                fma(t413 * t424, t424, fma(t411 * t420, t420, t112_f)),
+                t429,
+                t430,
+                t431,
+                t432,
+                t433,
             ],
-            [t671, fma(t655 * t667, t667, t192_f), t676, t677, t678, t679],
+            [t429, fma(t413 * t425, t425, t113_f), t434, t435, t436, t437],
             [
-                t672,
-                t676,
+                t430,
+                t434,
                 fma(
-                    t655 * t668,
-                    t668,
-                    fma(t653 * t664, t664, fma(t649 * t661, t661, t644)),
+                    t413 * t426,
+                    t426,
+                    fma(t411 * t422, t422, fma(t407 * t419, t419, t402)),
                 ),
-                t680,
-                t681,
-                t682,
+                t438,
+                t439,
+                t440,
             ],
             [
-                t673,
-                t677,
-                t680,
-                fma(t655 * t669, t669, fma(t653 * t665, t665, t649)),
-                t683,
-                t684,
+                t431,
+                t435,
+                t438,
+                fma(t413 * t427, t427, fma(t411 * t423, t423, t407)),
+                t441,
+                t442,
             ],
-            [t674, t678, t681, t683, fma(t655 * t670, t670, t653), t685],
-            [t675, t679, t682, t684, t685, t655],
+            [t432, t436, t439, t441, fma(t413 * t428, t428, t411), t443],
+            [t433, t437, t440, t442, t443, t413],
         ],
     )
 }
 /// The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7.
 pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
-    let q1 = x[0];
     let q2 = x[1];
     let q3 = x[2];
     let q4 = x[3];
@@ -4474,1255 +3097,867 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let dq4 = x[9];
     let dq5 = x[10];
     let dq6 = x[11];
-    let t0 = q1.sin();
-    let t1 = q2.cos();
-    let t2 = q2.sin();
-    let t3 = q3.cos();
-    let t4 = q3.sin();
-    let t5 = q4.cos();
-    let t6 = q4.sin();
-    let t7 = q5.cos();
-    let t8 = q5.sin();
-    let t9 = q6.cos();
-    let t10 = q6.sin();
-    let t11 = p.o6x + p.c6x;
-    let t12 = p.c6z * t10;
-    let t13 = p.c6y * t9;
-    let t14 = t12 - t13;
-    let t15 = p.c6z * p.c6z;
-    let t16 = p.c6y * p.c6y;
-    let t17 = q1.cos();
-    let t18 = -t0;
-    let t19 = t0;
-    let t20 = t1 * t17;
-    let t21 = t2 * t17;
-    let t22 = t1 * t19;
-    let t23 = t2 * t19;
-    let t24 = -t2;
-    let t25 = t1;
-    let t26 = p.o1z + p.o2z;
-    let t27 = fma(-t4, t21, t3 * t20);
-    let t28 = fma(t3, t21, t4 * t20);
-    let t29 = p.o3x * t20;
-    let t30 = fma(-t4, t23, t3 * t22);
-    let t31 = fma(t3, t23, t4 * t22);
-    let t32 = p.o3x * t22;
-    let t33 = fma(-t4, t25, t3 * t24);
-    let t34 = fma(t3, t25, t4 * t24);
-    let t35 = fma(p.o3x, t24, t26);
-    let t36 = fma(-t6, t28, t5 * t27);
-    let t37 = fma(t5, t28, t6 * t27);
-    let t38 = fma(p.o4z, t28, fma(p.o4x, t27, t29));
-    let t39 = fma(-t6, t31, t5 * t30);
-    let t40 = fma(t5, t31, t6 * t30);
-    let t41 = fma(p.o4z, t31, fma(p.o4x, t30, t32));
-    let t42 = fma(-t6, t34, t5 * t33);
-    let t43 = fma(t5, t34, t6 * t33);
-    let t44 = fma(p.o4z, t34, fma(p.o4x, t33, t35));
-    let t45 = fma(t8, t18, t7 * t36);
-    let t46 = fma(-t8, t36, t7 * t18);
-    let t47 = fma(p.o5x, t36, t38);
-    let t48 = fma(t8, t17, t7 * t39);
-    let t49 = fma(-t8, t39, t7 * t17);
-    let t50 = fma(p.o5x, t39, t41);
-    let t51 = t7 * t42;
-    let t52 = -t8 * t42;
-    let t53 = fma(p.o5x, t42, t44);
-    let t54 = fma(t10, t37, t9 * t46);
-    let t55 = fma(-t10, t46, t9 * t37);
-    let t56 = fma(p.o6x, t45, t47);
-    let t57 = fma(t10, t40, t9 * t49);
-    let t58 = fma(-t10, t49, t9 * t40);
-    let t59 = fma(p.o6x, t48, t50);
-    let t60 = fma(t10, t43, t9 * t52);
-    let t61 = fma(-t10, t52, t9 * t43);
-    let t62 = fma(p.o6x, t51, t53);
-    let t63 = p.c6y * t10;
-    let t64 = p.c6z * t9;
-    let t65 = -t63 - t64;
-    let t66 = t13 - t12;
-    let t67 = -p.o6x - p.c6x;
-    let t68 = t63 + t64;
-    let t69 = p.m4 * p.c4x;
-    let t70 = p.m4 * p.c4z;
-    let t71 = p.m5 * p.c5z;
-    let t72 = fma(p.m6, t65, -t70) - t71;
-    let t73 = -p.m4 - p.m5 - p.m6;
-    let t74 = p.m3 * p.c3x;
-    let t75 = fma(p.m6, t15 - t16, p.i6yy - p.i6zz);
-    let t76 = fma(-p.m6 * p.c6y, p.c6z, p.i6yz);
-    let t77 = p.m5 * p.c5x;
-    let t78 = p.m5 + p.m6;
-    let t79 = fma(t7, t66, t8 * t11);
-    let t80 = fma(p.c1y, t18, p.c1x * t17);
-    let t81 = fma(p.c1y, t17, p.c1x * t19);
-    let t82 = p.o1z + p.c1z;
-    let t83 = -t17 * t26;
-    let t84 = t18 * t26;
-    let t85 = dq2 * t18;
-    let t86 = dq2 * t17;
-    let t87 = dq2 * t83;
-    let t88 = dq2 * t84;
-    let t89 = -dq1 * t17;
-    let t90 = dq1 * t18;
-    let t91 = fma(-t18, t86, t17 * t85);
-    let t92 = -dq1 * t84;
-    let t93 = dq1 * t83;
-    let t94 = fma(-t18, t88, fma(t17, t87, fma(-t83, t86, t84 * t85)));
-    let t95 = fma(p.c2z, t21, fma(p.c2y, t18, p.c2x * t20));
-    let t96 = fma(p.c2z, t23, fma(p.c2y, t17, p.c2x * t22));
-    let t97 = fma(p.c2z, t25, fma(p.c2x, t24, t26));
-    let t98 = fma(p.i2xz, t21, fma(p.i2xy, t18, p.i2xx * t20));
-    let t99 = fma(p.i2yz, t21, fma(p.i2yy, t18, p.i2xy * t20));
-    let t100 = fma(p.i2zz, t21, fma(p.i2yz, t18, p.i2xz * t20));
-    let t101 = fma(p.i2xz, t23, fma(p.i2xy, t17, p.i2xx * t22));
-    let t102 = fma(p.i2zz, t23, fma(p.i2yz, t17, p.i2xz * t22));
-    let t103 = fma(t21, t100, fma(t18, t99, t20 * t98));
-    let t104 = fma(t23, t100, fma(t17, t99, t22 * t98));
-    let t105 = fma(t25, t100, t24 * t98);
-    let t106 = fma(
-        t23,
-        t102,
-        fma(t17, fma(p.i2yz, t23, fma(p.i2yy, t17, p.i2xy * t22)), t22 * t101),
-    );
-    let t107 = fma(t25, t102, t24 * t101);
-    let t108 = fma(
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = p.o6x + p.c6x;
+    let t11 = p.c6z * t9;
+    let t12 = p.c6y * t8;
+    let t13 = t11 - t12;
+    let t14 = p.c6z * p.c6z;
+    let t15 = p.c6y * p.c6y;
+    let t16 = t0;
+    let t17 = t1;
+    let t18 = -t1;
+    let t19 = t2 * t16;
+    let t20 = t3 * t16;
+    let t21 = fma(-t3, t17, t19);
+    let t22 = fma(t2, t17, t20);
+    let t23 = p.o3x * t16;
+    let t24 = fma(t2, t18, -t20);
+    let t25 = fma(t3, t18, t19);
+    let t26 = fma(p.o3x, t18, p.o2z);
+    let t27 = fma(-t5, t22, t4 * t21);
+    let t28 = fma(t4, t22, t5 * t21);
+    let t29 = fma(p.o4z, t22, fma(p.o4x, t21, t23));
+    let t30 = fma(-t5, t25, t4 * t24);
+    let t31 = fma(t4, t25, t5 * t24);
+    let t32 = fma(p.o4z, t25, fma(p.o4x, t24, t26));
+    let t33 = t6 * t27;
+    let t34 = -t7 * t27;
+    let t35 = fma(p.o5x, t27, t29);
+    let t36 = t7;
+    let t37 = t6;
+    let t38 = t6 * t30;
+    let t39 = -t7 * t30;
+    let t40 = fma(p.o5x, t30, t32);
+    let t41 = fma(t9, t28, t8 * t34);
+    let t42 = fma(-t9, t34, t8 * t28);
+    let t43 = fma(p.o6x, t33, t35);
+    let t44 = t8 * t37;
+    let t45 = -t9 * t37;
+    let t46 = p.o6x * t36;
+    let t47 = fma(t9, t31, t8 * t39);
+    let t48 = fma(-t9, t39, t8 * t31);
+    let t49 = fma(p.o6x, t38, t40);
+    let t50 = p.c6y * t9;
+    let t51 = p.c6z * t8;
+    let t52 = -t50 - t51;
+    let t53 = t12 - t11;
+    let t54 = -p.o6x - p.c6x;
+    let t55 = t50 + t51;
+    let t56 = p.m4 * p.c4x;
+    let t57 = p.m4 * p.c4z;
+    let t58 = p.m5 * p.c5z;
+    let t59 = fma(p.m6, t52, -t57) - t58;
+    let t60 = -p.m4 - p.m5 - p.m6;
+    let t61 = p.m3 * p.c3x;
+    let t62 = fma(p.m6, t14 - t15, p.i6yy - p.i6zz);
+    let t63 = fma(-p.m6 * p.c6y, p.c6z, p.i6yz);
+    let t64 = p.m5 * p.c5x;
+    let t65 = p.m5 + p.m6;
+    let t66 = -p.o2z;
+    let t67 = dq2 * t66;
+    let t68 = t67;
+    let t69 = -dq1;
+    let t70 = dq1 * t66;
+    let t71 = t68 - t67;
+    let t72 = fma(p.c2z, t17, p.c2x * t16);
+    let t73 = fma(p.c2z, t16, fma(p.c2x, t18, p.o2z));
+    let t74 = p.i2xz * t16;
+    let t75 = fma(p.i2yz, t17, p.i2xy * t16);
+    let t76 = fma(t16, fma(p.i2zz, t17, t74), t18 * fma(p.i2xz, t17, p.i2xx * t16));
+    let t77 = p.m2 * t72;
+    let t78 = p.m2 * p.c2y;
+    let t79 = p.m2 * t73;
+    let t80 = p.m2 * fma(t73, t73, fma(t72, t72, p.c2y * p.c2y));
+    let t81 = fma(-p.c2y, t77, t75);
+    let t82 = fma(-t73, t77, t76);
+    let t83 = dq1 * t72;
+    let t84 = -dq2 * t72;
+    let t85 = p.m2 * t83;
+    let t86 = p.m2 * t84;
+    let t87 = p.m2
+        * fma(t73, t84, fma(p.c2y, t83, t72 * fma(-dq1, p.c2y, fma(dq2, t73, t68))));
+    let t88 = -t26;
+    let t89 = dq2 + dq3;
+    let t90 = fma(dq3, t88, t68);
+    let t91 = dq3 * t23;
+    let t92 = fma(t23, t89, -t91);
+    let t93 = dq1 * t88;
+    let t94 = fma(-t88, t89, t90);
+    let t95 = fma(p.c3z, t22, fma(p.c3x, t21, t23));
+    let t96 = fma(p.c3z, t25, fma(p.c3x, t24, t26));
+    let t97 = fma(p.i3yz, t22, p.i3xy * t21);
+    let t98 = fma(
         t25,
-        fma(p.i2zz, t25, p.i2xz * t24),
-        t24 * fma(p.i2xz, t25, p.i2xx * t24),
+        fma(p.i3zz, t22, p.i3xz * t21),
+        t24 * fma(p.i3xz, t22, p.i3xx * t21),
     );
-    let t109 = p.m2 * t95;
-    let t110 = p.m2 * t96;
-    let t111 = p.m2 * t97;
-    let t112 = p.m2 * fma(t97, t97, fma(t96, t96, t95 * t95));
-    let t113 = fma(-t95, t109, t103) + t112;
-    let t114 = fma(-t96, t109, t104);
-    let t115 = fma(-t97, t109, t105);
-    let t116 = fma(-t96, t110, t106 + t112);
-    let t117 = fma(-t97, t110, t107);
-    let t118 = fma(-t97, t111, t108 + t112);
-    let t119 = fma(-dq1, t96, fma(t86, t97, t87));
-    let t120 = fma(-t85, t97, fma(dq1, t95, t88));
-    let t121 = fma(-t86, t95, t85 * t96);
-    let t122 = t86 * t105;
-    let t123 = dq1 * t104;
-    let t124 = t85 * t107;
-    let t125 = p.m2 * t119;
-    let t126 = p.m2 * t120;
-    let t127 = p.m2 * t121;
-    let t128 = p.m2 * fma(t97, t121, fma(t96, t120, t95 * t119));
-    let t129 = -t17 * t35;
-    let t130 = t18 * t35;
-    let t131 = fma(-t18, t32, t17 * t29);
-    let t132 = fma(dq3, t18, t85);
-    let t133 = fma(dq3, t17, t86);
-    let t134 = fma(dq3, t129, t87);
-    let t135 = fma(dq3, t130, t88);
-    let t136 = dq3 * t131;
-    let t137 = fma(-t18, t133, t17 * t132);
-    let t138 = fma(-t17, t136, fma(-dq1, t130, t131 * t133));
-    let t139 = fma(t18, t136, fma(-t131, t132, dq1 * t129));
-    let t140 = fma(-t18, t135, fma(t17, t134, fma(-t129, t133, t130 * t132)));
-    let t141 = fma(p.c3z, t28, fma(p.c3y, t18, fma(p.c3x, t27, t29)));
-    let t142 = fma(p.c3z, t31, fma(p.c3y, t17, fma(p.c3x, t30, t32)));
-    let t143 = fma(p.c3z, t34, fma(p.c3x, t33, t35));
-    let t144 = fma(p.i3xz, t28, fma(p.i3xy, t18, p.i3xx * t27));
-    let t145 = fma(p.i3yz, t28, fma(p.i3yy, t18, p.i3xy * t27));
-    let t146 = fma(p.i3zz, t28, fma(p.i3yz, t18, p.i3xz * t27));
-    let t147 = fma(p.i3xz, t31, fma(p.i3xy, t17, p.i3xx * t30));
-    let t148 = fma(p.i3zz, t31, fma(p.i3yz, t17, p.i3xz * t30));
-    let t149 = fma(t28, t146, fma(t18, t145, t27 * t144));
-    let t150 = fma(t31, t146, fma(t17, t145, t30 * t144));
-    let t151 = fma(t34, t146, t33 * t144);
-    let t152 = fma(
+    let t99 = p.m3 * t95;
+    let t100 = p.m3 * p.c3y;
+    let t101 = p.m3 * t96;
+    let t102 = p.m3 * fma(t96, t96, fma(t95, t95, p.c3y * p.c3y));
+    let t103 = fma(-p.c3y, t99, t97);
+    let t104 = fma(-t96, t99, t98);
+    let t105 = fma(-dq1, p.c3y, fma(t89, t96, t90));
+    let t106 = dq1 * t95;
+    let t107 = fma(-t89, t95, t91);
+    let t108 = p.m3 * t106;
+    let t109 = p.m3 * t107;
+    let t110 = p.m3 * fma(t96, t107, fma(p.c3y, t106, t95 * t105));
+    let t111 = -t32;
+    let t112 = dq4 + t89;
+    let t113 = fma(dq4, t111, t90);
+    let t114 = fma(dq4, t29, t91);
+    let t115 = fma(t29, t112, -t114);
+    let t116 = dq1 * t111;
+    let t117 = fma(-t111, t112, t113);
+    let t118 = fma(p.c4z, t28, fma(p.c4x, t27, t29));
+    let t119 = fma(p.c4z, t31, fma(p.c4x, t30, t32));
+    let t120 = fma(p.i4yz, t28, p.i4xy * t27);
+    let t121 = fma(
         t31,
-        t148,
-        fma(t17, fma(p.i3yz, t31, fma(p.i3yy, t17, p.i3xy * t30)), t30 * t147),
+        fma(p.i4zz, t28, p.i4xz * t27),
+        t30 * fma(p.i4xz, t28, p.i4xx * t27),
     );
-    let t153 = fma(t34, t148, t33 * t147);
-    let t154 = fma(
-        t34,
-        fma(p.i3zz, t34, p.i3xz * t33),
-        t33 * fma(p.i3xz, t34, p.i3xx * t33),
-    );
-    let t155 = p.m3 * t141;
-    let t156 = p.m3 * t142;
-    let t157 = p.m3 * t143;
-    let t158 = p.m3 * fma(t143, t143, fma(t142, t142, t141 * t141));
-    let t159 = fma(-t141, t155, t149) + t158;
-    let t160 = fma(-t142, t155, t150);
-    let t161 = fma(-t143, t155, t151);
-    let t162 = fma(-t142, t156, t152 + t158);
-    let t163 = fma(-t143, t156, t153);
-    let t164 = fma(-t143, t157, t154 + t158);
-    let t165 = fma(-dq1, t142, fma(t133, t143, t134));
-    let t166 = fma(-t132, t143, fma(dq1, t141, t135));
-    let t167 = fma(-t133, t141, fma(t132, t142, t136));
-    let t168 = t133 * t151;
-    let t169 = dq1 * t150;
-    let t170 = t132 * t153;
-    let t171 = p.m3 * t165;
-    let t172 = p.m3 * t166;
-    let t173 = p.m3 * t167;
-    let t174 = p.m3 * fma(t143, t167, fma(t142, t166, t141 * t165));
-    let t175 = -t17 * t44;
-    let t176 = t18 * t44;
-    let t177 = fma(-t18, t41, t17 * t38);
-    let t178 = fma(dq4, t18, t132);
-    let t179 = fma(dq4, t17, t133);
-    let t180 = fma(dq4, t175, t134);
-    let t181 = fma(dq4, t176, t135);
-    let t182 = fma(dq4, t177, t136);
-    let t183 = fma(-t18, t179, t17 * t178);
-    let t184 = fma(-t17, t182, fma(-dq1, t176, t177 * t179));
-    let t185 = fma(t18, t182, fma(-t177, t178, dq1 * t175));
-    let t186 = fma(-t18, t181, fma(t17, t180, fma(-t175, t179, t176 * t178)));
-    let t187 = fma(p.c4z, t37, fma(p.c4y, t18, fma(p.c4x, t36, t38)));
-    let t188 = fma(p.c4z, t40, fma(p.c4y, t17, fma(p.c4x, t39, t41)));
-    let t189 = fma(p.c4z, t43, fma(p.c4x, t42, t44));
-    let t190 = fma(p.i4xz, t37, fma(p.i4xy, t18, p.i4xx * t36));
-    let t191 = fma(p.i4yz, t37, fma(p.i4yy, t18, p.i4xy * t36));
-    let t192 = fma(p.i4zz, t37, fma(p.i4yz, t18, p.i4xz * t36));
-    let t193 = fma(p.i4xz, t40, fma(p.i4xy, t17, p.i4xx * t39));
-    let t194 = fma(p.i4zz, t40, fma(p.i4yz, t17, p.i4xz * t39));
-    let t195 = fma(t37, t192, fma(t18, t191, t36 * t190));
-    let t196 = fma(t40, t192, fma(t17, t191, t39 * t190));
-    let t197 = fma(t43, t192, t42 * t190);
-    let t198 = fma(
-        t40,
-        t194,
-        fma(t17, fma(p.i4yz, t40, fma(p.i4yy, t17, p.i4xy * t39)), t39 * t193),
-    );
-    let t199 = fma(t43, t194, t42 * t193);
-    let t200 = fma(
-        t43,
-        fma(p.i4zz, t43, p.i4xz * t42),
-        t42 * fma(p.i4xz, t43, p.i4xx * t42),
-    );
-    let t201 = p.m4 * t187;
-    let t202 = p.m4 * t188;
-    let t203 = p.m4 * t189;
-    let t204 = p.m4 * fma(t189, t189, fma(t188, t188, t187 * t187));
-    let t205 = fma(-t187, t201, t195) + t204;
-    let t206 = fma(-t188, t201, t196);
-    let t207 = fma(-t189, t201, t197);
-    let t208 = fma(-t188, t202, t198 + t204);
-    let t209 = fma(-t189, t202, t199);
-    let t210 = fma(-t189, t203, t200 + t204);
-    let t211 = fma(-dq1, t188, fma(t179, t189, t180));
-    let t212 = fma(-t178, t189, fma(dq1, t187, t181));
-    let t213 = fma(-t179, t187, fma(t178, t188, t182));
-    let t214 = t179 * t197;
-    let t215 = dq1 * t196;
-    let t216 = t178 * t199;
-    let t217 = p.m4 * t211;
-    let t218 = p.m4 * t212;
-    let t219 = p.m4 * t213;
-    let t220 = p.m4 * fma(t189, t213, fma(t188, t212, t187 * t211));
-    let t221 = fma(-t40, t53, t43 * t50);
-    let t222 = fma(-t43, t47, t37 * t53);
-    let t223 = fma(-t37, t50, t40 * t47);
-    let t224 = fma(dq5, t37, t178);
-    let t225 = fma(dq5, t40, t179);
-    let t226 = fma(dq5, t43, dq1);
-    let t227 = fma(dq5, t221, t180);
-    let t228 = fma(dq5, t222, t181);
-    let t229 = fma(dq5, t223, t182);
-    let t230 = fma(-t40, t226, t43 * t225);
-    let t231 = fma(-t43, t224, t37 * t226);
-    let t232 = fma(-t37, t225, t40 * t224);
-    let t233 = fma(-t40, t229, fma(t43, t228, fma(-t222, t226, t223 * t225)));
-    let t234 = fma(-t43, t227, fma(t37, t229, fma(-t223, t224, t221 * t226)));
-    let t235 = fma(-t37, t228, fma(t40, t227, fma(-t221, t225, t222 * t224)));
-    let t236 = fma(p.c5z, t37, fma(p.c5x, t45, t47));
-    let t237 = fma(p.c5z, t40, fma(p.c5x, t48, t50));
-    let t238 = fma(p.c5z, t43, fma(p.c5x, t51, t53));
-    let t239 = fma(p.i5xz, t37, fma(p.i5xy, t46, p.i5xx * t45));
-    let t240 = fma(p.i5yz, t37, fma(p.i5yy, t46, p.i5xy * t45));
-    let t241 = fma(p.i5zz, t37, fma(p.i5yz, t46, p.i5xz * t45));
-    let t242 = fma(p.i5xz, t40, fma(p.i5xy, t49, p.i5xx * t48));
-    let t243 = fma(p.i5yz, t40, fma(p.i5yy, t49, p.i5xy * t48));
-    let t244 = fma(p.i5zz, t40, fma(p.i5yz, t49, p.i5xz * t48));
-    let t245 = fma(t37, t241, fma(t46, t240, t45 * t239));
-    let t246 = fma(t40, t241, fma(t49, t240, t48 * t239));
-    let t247 = fma(t43, t241, fma(t52, t240, t51 * t239));
-    let t248 = fma(t40, t244, fma(t49, t243, t48 * t242));
-    let t249 = fma(t43, t244, fma(t52, t243, t51 * t242));
-    let t250 = fma(
-        t43,
-        fma(p.i5zz, t43, fma(p.i5yz, t52, p.i5xz * t51)),
+    let t122 = p.m4 * t118;
+    let t123 = p.m4 * p.c4y;
+    let t124 = p.m4 * t119;
+    let t125 = p.m4 * fma(t119, t119, fma(t118, t118, p.c4y * p.c4y));
+    let t126 = fma(-p.c4y, t122, t120);
+    let t127 = fma(-t119, t122, t121);
+    let t128 = fma(-dq1, p.c4y, fma(t112, t119, t113));
+    let t129 = dq1 * t118;
+    let t130 = fma(-t112, t118, t114);
+    let t131 = p.m4 * t129;
+    let t132 = p.m4 * t130;
+    let t133 = p.m4 * fma(t119, t130, fma(p.c4y, t129, t118 * t128));
+    let t134 = fma(-t31, t35, t28 * t40);
+    let t135 = dq5 * t28;
+    let t136 = fma(dq5, t31, dq1);
+    let t137 = dq5 * t134;
+    let t138 = t31 * t112;
+    let t139 = fma(-t31, t135, t28 * t136);
+    let t140 = -t28 * t112;
+    let t141 = fma(-t134, t136, t31 * t137);
+    let t142 = fma(-t31, t113, t28 * t114);
+    let t143 = fma(-t28, t137, t134 * t135);
+    let t144 = fma(p.c5z, t28, fma(p.c5x, t33, t35));
+    let t145 = p.c5x * t36;
+    let t146 = fma(p.c5z, t31, fma(p.c5x, t38, t40));
+    let t147 = fma(p.i5xz, t28, fma(p.i5xy, t34, p.i5xx * t33));
+    let t148 = fma(p.i5yz, t28, fma(p.i5yy, t34, p.i5xy * t33));
+    let t149 = fma(p.i5zz, t28, fma(p.i5yz, t34, p.i5xz * t33));
+    let t150 = fma(p.i5xy, t37, p.i5xx * t36);
+    let t151 = fma(p.i5yy, t37, p.i5xy * t36);
+    let t152 = fma(t28, t149, fma(t34, t148, t33 * t147));
+    let t153 = fma(t37, t148, t36 * t147);
+    let t154 = fma(t31, t149, fma(t39, t148, t38 * t147));
+    let t155 = fma(t37, t151, t36 * t150);
+    let t156 = fma(t31, fma(p.i5yz, t37, p.i5xz * t36), fma(t39, t151, t38 * t150));
+    let t157 = fma(
+        t31,
+        fma(p.i5zz, t31, fma(p.i5yz, t39, p.i5xz * t38)),
         fma(
-            t52,
-            fma(p.i5yz, t43, fma(p.i5yy, t52, p.i5xy * t51)),
-            t51 * fma(p.i5xz, t43, fma(p.i5xy, t52, p.i5xx * t51)),
+            t39,
+            fma(p.i5yz, t31, fma(p.i5yy, t39, p.i5xy * t38)),
+            t38 * fma(p.i5xz, t31, fma(p.i5xy, t39, p.i5xx * t38)),
         ),
     );
-    let t251 = p.m5 * t236;
-    let t252 = p.m5 * t237;
-    let t253 = p.m5 * t238;
-    let t254 = p.m5 * fma(t238, t238, fma(t237, t237, t236 * t236));
-    let t255 = fma(-t236, t251, t245) + t254;
-    let t256 = fma(-t237, t251, t246);
-    let t257 = fma(-t238, t251, t247);
-    let t258 = fma(-t237, t252, t248 + t254);
-    let t259 = fma(-t238, t252, t249);
-    let t260 = fma(-t238, t253, t250 + t254);
-    let t261 = fma(-t226, t237, fma(t225, t238, t227));
-    let t262 = fma(-t224, t238, fma(t226, t236, t228));
-    let t263 = fma(-t225, t236, fma(t224, t237, t229));
-    let t264 = t225 * t247;
-    let t265 = t226 * t246;
-    let t266 = t224 * t249;
-    let t267 = p.m5 * t261;
-    let t268 = p.m5 * t262;
-    let t269 = p.m5 * t263;
-    let t270 = p.m5 * fma(t238, t263, fma(t237, t262, t236 * t261));
-    let t271 = fma(-t48, t62, t51 * t59);
-    let t272 = fma(-t51, t56, t45 * t62);
-    let t273 = fma(-t45, t59, t48 * t56);
-    let t274 = fma(dq6, t45, t224);
-    let t275 = fma(dq6, t48, t225);
-    let t276 = fma(dq6, t51, t226);
-    let t277 = fma(dq6, t271, t227);
-    let t278 = fma(dq6, t272, t228);
-    let t279 = fma(dq6, t273, t229);
-    let t280 = fma(-t48, t276, t51 * t275);
-    let t281 = fma(-t51, t274, t45 * t276);
-    let t282 = fma(-t45, t275, t48 * t274);
-    let t283 = fma(-t48, t279, fma(t51, t278, fma(-t272, t276, t273 * t275)));
-    let t284 = fma(-t51, t277, fma(t45, t279, fma(-t273, t274, t271 * t276)));
-    let t285 = fma(-t45, t278, fma(t48, t277, fma(-t271, t275, t272 * t274)));
-    let t286 = fma(p.c6z, t55, fma(p.c6y, t54, fma(p.c6x, t45, t56)));
-    let t287 = fma(p.c6z, t58, fma(p.c6y, t57, fma(p.c6x, t48, t59)));
-    let t288 = fma(p.c6z, t61, fma(p.c6y, t60, fma(p.c6x, t51, t62)));
-    let t289 = fma(p.i6xz, t55, fma(p.i6xy, t54, p.i6xx * t45));
-    let t290 = fma(p.i6yz, t55, fma(p.i6yy, t54, p.i6xy * t45));
-    let t291 = fma(p.i6zz, t55, fma(p.i6yz, t54, p.i6xz * t45));
-    let t292 = fma(p.i6xz, t58, fma(p.i6xy, t57, p.i6xx * t48));
-    let t293 = fma(p.i6yz, t58, fma(p.i6yy, t57, p.i6xy * t48));
-    let t294 = fma(p.i6zz, t58, fma(p.i6yz, t57, p.i6xz * t48));
-    let t295 = fma(t55, t291, fma(t54, t290, t45 * t289));
-    let t296 = fma(t58, t291, fma(t57, t290, t48 * t289));
-    let t297 = fma(t61, t291, fma(t60, t290, t51 * t289));
-    let t298 = fma(t58, t294, fma(t57, t293, t48 * t292));
-    let t299 = fma(t61, t294, fma(t60, t293, t51 * t292));
-    let t300 = fma(
-        t61,
-        fma(p.i6zz, t61, fma(p.i6yz, t60, p.i6xz * t51)),
+    let t158 = p.m5 * t144;
+    let t159 = p.m5 * t145;
+    let t160 = p.m5 * t146;
+    let t161 = p.m5 * fma(t146, t146, fma(t145, t145, t144 * t144));
+    let t162 = fma(-t144, t158, t152) + t161;
+    let t163 = fma(-t145, t158, t153);
+    let t164 = fma(-t146, t158, t154);
+    let t165 = fma(-t145, t159, t155 + t161);
+    let t166 = fma(-t146, t159, t156);
+    let t167 = fma(-t146, t160, t157 + t161);
+    let t168 = fma(-t136, t145, fma(t112, t146, t113));
+    let t169 = fma(-t135, t146, fma(t136, t144, t137));
+    let t170 = fma(-t112, t144, fma(t135, t145, t114));
+    let t171 = t135 * t156;
+    let t172 = p.m5 * t168;
+    let t173 = p.m5 * t169;
+    let t174 = p.m5 * t170;
+    let t175 = p.m5 * fma(t146, t170, fma(t145, t169, t144 * t168));
+    let t176 = fma(-t36, t49, t38 * t46);
+    let t177 = fma(-t38, t43, t33 * t49);
+    let t178 = fma(-t33, t46, t36 * t43);
+    let t179 = fma(dq6, t33, t135);
+    let t180 = fma(dq6, t36, t112);
+    let t181 = fma(dq6, t38, t136);
+    let t182 = fma(dq6, t176, t113);
+    let t183 = fma(dq6, t177, t137);
+    let t184 = fma(dq6, t178, t114);
+    let t185 = fma(-t36, t181, t38 * t180);
+    let t186 = fma(-t38, t179, t33 * t181);
+    let t187 = fma(-t33, t180, t36 * t179);
+    let t188 = fma(-t36, t184, fma(t38, t183, fma(-t177, t181, t178 * t180)));
+    let t189 = fma(-t38, t182, fma(t33, t184, fma(-t178, t179, t176 * t181)));
+    let t190 = fma(-t33, t183, fma(t36, t182, fma(-t176, t180, t177 * t179)));
+    let t191 = fma(p.c6z, t42, fma(p.c6y, t41, fma(p.c6x, t33, t43)));
+    let t192 = fma(p.c6z, t45, fma(p.c6y, t44, fma(p.c6x, t36, t46)));
+    let t193 = fma(p.c6z, t48, fma(p.c6y, t47, fma(p.c6x, t38, t49)));
+    let t194 = fma(p.i6xz, t42, fma(p.i6xy, t41, p.i6xx * t33));
+    let t195 = fma(p.i6yz, t42, fma(p.i6yy, t41, p.i6xy * t33));
+    let t196 = fma(p.i6zz, t42, fma(p.i6yz, t41, p.i6xz * t33));
+    let t197 = fma(p.i6xz, t45, fma(p.i6xy, t44, p.i6xx * t36));
+    let t198 = fma(p.i6yz, t45, fma(p.i6yy, t44, p.i6xy * t36));
+    let t199 = fma(p.i6zz, t45, fma(p.i6yz, t44, p.i6xz * t36));
+    let t200 = fma(t42, t196, fma(t41, t195, t33 * t194));
+    let t201 = fma(t45, t196, fma(t44, t195, t36 * t194));
+    let t202 = fma(t48, t196, fma(t47, t195, t38 * t194));
+    let t203 = fma(t45, t199, fma(t44, t198, t36 * t197));
+    let t204 = fma(t48, t199, fma(t47, t198, t38 * t197));
+    let t205 = fma(
+        t48,
+        fma(p.i6zz, t48, fma(p.i6yz, t47, p.i6xz * t38)),
         fma(
-            t60,
-            fma(p.i6yz, t61, fma(p.i6yy, t60, p.i6xy * t51)),
-            t51 * fma(p.i6xz, t61, fma(p.i6xy, t60, p.i6xx * t51)),
+            t47,
+            fma(p.i6yz, t48, fma(p.i6yy, t47, p.i6xy * t38)),
+            t38 * fma(p.i6xz, t48, fma(p.i6xy, t47, p.i6xx * t38)),
         ),
     );
-    let t301 = p.m6 * t286;
-    let t302 = p.m6 * t287;
-    let t303 = p.m6 * t288;
-    let t304 = p.m6 * fma(t288, t288, fma(t287, t287, t286 * t286));
-    let t305 = fma(-t286, t301, t295) + t304;
-    let t306 = fma(-t287, t301, t296);
-    let t307 = fma(-t288, t301, t297);
-    let t308 = fma(-t287, t302, t298 + t304);
-    let t309 = fma(-t288, t302, t299);
-    let t310 = fma(-t288, t303, t300 + t304);
-    let t311 = fma(-t276, t287, fma(t275, t288, t277));
-    let t312 = fma(-t274, t288, fma(t276, t286, t278));
-    let t313 = fma(-t275, t286, fma(t274, t287, t279));
-    let t314 = t275 * t297;
-    let t315 = t276 * t296;
-    let t316 = t274 * t299;
-    let t317 = p.m6 * t311;
-    let t318 = p.m6 * t312;
-    let t319 = p.m6 * t313;
-    let t320 = p.m6 * fma(t288, t313, fma(t287, t312, t286 * t311));
-    let t321 = fma(-2.0 * t286, t317, fma(2.0, t320, fma(-2.0, t315, 2.0 * t314)));
-    let t0_f = fma(-t276, t298, fma(t275, t299, fma(-t274, t297, t276 * t295)));
-    let t322 = fma(-t286, t318, fma(-t287, t317, t0_f));
-    let t1_f = fma(-t276, t299, fma(t275, t300, fma(-t275, t295, t274 * t296)));
-    let t323 = fma(-t286, t319, fma(-t288, t317, t1_f));
-    let t324 = fma(-2.0 * t287, t318, fma(2.0, t320, fma(-2.0, t316, 2.0 * t315)));
-    let t2_f = fma(-t274, t300, fma(t276, t297, fma(-t275, t296, t274 * t298)));
-    let t325 = fma(-t287, t319, fma(-t288, t318, t2_f));
-    let t326 = fma(-2.0 * t288, t319, fma(2.0, t320, fma(-2.0, t314, 2.0 * t316)));
-    let t3_f = fma(t279, t302, fma(t276, t307, fma(t275, t306, t274 * t305)));
-    let t327 = fma(-t278, t303, t3_f);
-    let t4_f = fma(t277, t303, fma(t276, t309, fma(t275, t308, t274 * t306)));
-    let t328 = fma(-t279, t301, t4_f);
-    let t5_f = fma(t278, t301, fma(t276, t310, fma(t275, t309, t274 * t307)));
-    let t329 = fma(-t277, t302, t5_f);
-    let t330 = fma(t275, t303, fma(-t276, t302, p.m6 * t277));
-    let t331 = fma(t276, t301, fma(-t274, t303, p.m6 * t278));
-    let t332 = fma(t274, t302, fma(-t275, t301, p.m6 * t279));
-    let t6_f = fma(t273, t302, fma(t51, t307, fma(t48, t306, t45 * t305)));
-    let t333 = fma(-t272, t303, t6_f);
-    let t7_f = fma(t271, t303, fma(t51, t309, fma(t48, t308, t45 * t306)));
-    let t334 = fma(-t273, t301, t7_f);
-    let t8_f = fma(t272, t301, fma(t51, t310, fma(t48, t309, t45 * t307)));
-    let t335 = fma(-t271, t302, t8_f);
-    let t336 = fma(t48, t303, fma(-t51, t302, p.m6 * t271));
-    let t337 = fma(t51, t301, fma(-t45, t303, p.m6 * t272));
-    let t338 = fma(t45, t302, fma(-t48, t301, p.m6 * t273));
-    let t339 = t45 * t321;
-    let t340 = t48 * t322;
-    let t341 = t51 * t323;
-    let t342 = t45 * t322;
-    let t343 = t48 * t324;
-    let t344 = t51 * t325;
-    let t345 = t45 * t323;
-    let t346 = t48 * t325;
-    let t347 = t51 * t326;
-    let t348 = t273 * t318;
-    let t349 = t272 * t319;
-    let t350 = t271 * t319;
-    let t351 = t273 * t317;
-    let t352 = t272 * t317;
-    let t353 = t271 * t318;
-    let t354 = t51 * t318;
-    let t355 = t48 * t319;
-    let t356 = t45 * t319;
-    let t357 = t51 * t317;
-    let t358 = t48 * t317;
-    let t359 = t45 * t318;
-    let t360 = t48 * t329;
-    let t361 = t51 * t328;
-    let t362 = t51 * t327;
-    let t363 = t45 * t329;
-    let t364 = t45 * t328;
-    let t365 = t48 * t327;
-    let t366 = t272 * t332;
-    let t367 = t273 * t331;
-    let t368 = t273 * t330;
-    let t369 = t271 * t332;
-    let t370 = t271 * t331;
-    let t371 = t272 * t330;
-    let t372 = t48 * t332;
-    let t373 = t51 * t331;
-    let t374 = t51 * t330;
-    let t375 = t45 * t332;
-    let t376 = t45 * t331;
-    let t377 = t48 * t330;
-    let t9_f = fma(t285, t302, fma(t282, t307, fma(t281, t306, t280 * t305)));
-    let t10_f = fma(0.5, t340, fma(0.5, t339, fma(-t284, t303, t9_f)));
-    let t11_f = fma(-0.5, t349, fma(0.5, t348, fma(0.5, t341, t10_f)));
-    let t12_f = fma(0.5, t366, fma(-0.5, t361, fma(0.5, t360, t11_f)));
-    let t378 = fma(-0.5, t367, t12_f);
-    let t13_f = fma(t283, t303, fma(t282, t309, fma(t281, t308, t280 * t306)));
-    let t14_f = fma(0.5, t343, fma(0.5, t342, fma(-t285, t301, t13_f)));
-    let t15_f = fma(-0.5, t351, fma(0.5, t350, fma(0.5, t344, t14_f)));
-    let t16_f = fma(0.5, t368, fma(-0.5, t363, fma(0.5, t362, t15_f)));
-    let t379 = fma(-0.5, t369, t16_f);
-    let t17_f = fma(t284, t301, fma(t282, t310, fma(t281, t309, t280 * t307)));
-    let t18_f = fma(0.5, t346, fma(0.5, t345, fma(-t283, t302, t17_f)));
-    let t19_f = fma(-0.5, t353, fma(0.5, t352, fma(0.5, t347, t18_f)));
-    let t20_f = fma(0.5, t370, fma(-0.5, t365, fma(0.5, t364, t19_f)));
-    let t380 = fma(-0.5, t371, t20_f);
-    let t21_f = fma(-0.5, t354, fma(t281, t303, fma(-t282, t302, p.m6 * t283)));
-    let t381 = fma(-0.5, t373, fma(0.5, t372, fma(0.5, t355, t21_f)));
-    let t22_f = fma(-0.5, t356, fma(t282, t301, fma(-t280, t303, p.m6 * t284)));
-    let t382 = fma(-0.5, t375, fma(0.5, t374, fma(0.5, t357, t22_f)));
-    let t23_f = fma(-0.5, t358, fma(t280, t302, fma(-t281, t301, p.m6 * t285)));
-    let t383 = fma(-0.5, t377, fma(0.5, t376, fma(0.5, t359, t23_f)));
-    let t24_f = fma(0.5, t348, fma(0.5, t341, fma(0.5, t340, 0.5 * t339)));
-    let t25_f = fma(0.5, t361, fma(-0.5, t360, fma(-0.5, t349, t24_f)));
-    let t384 = fma(0.5, t367, fma(-0.5, t366, t25_f));
-    let t26_f = fma(0.5, t350, fma(0.5, t344, fma(0.5, t343, 0.5 * t342)));
-    let t27_f = fma(0.5, t363, fma(-0.5, t362, fma(-0.5, t351, t26_f)));
-    let t385 = fma(0.5, t369, fma(-0.5, t368, t27_f));
-    let t28_f = fma(0.5, t352, fma(0.5, t347, fma(0.5, t346, 0.5 * t345)));
-    let t29_f = fma(0.5, t365, fma(-0.5, t364, fma(-0.5, t353, t28_f)));
-    let t386 = fma(0.5, t371, fma(-0.5, t370, t29_f));
-    let t387 = fma(0.5, t373, fma(-0.5, t372, fma(-0.5, t354, 0.5 * t355)));
-    let t388 = fma(0.5, t375, fma(-0.5, t374, fma(-0.5, t356, 0.5 * t357)));
-    let t389 = fma(0.5, t377, fma(-0.5, t376, fma(-0.5, t358, 0.5 * t359)));
-    let t390 = t78;
-    let t391 = t251 + t301;
-    let t392 = t252 + t302;
-    let t393 = t253 + t303;
-    let t394 = t255 + t305;
-    let t395 = t256 + t306;
-    let t396 = t257 + t307;
-    let t397 = t258 + t308;
-    let t398 = t259 + t309;
-    let t399 = t260 + t310;
-    let t400 = t267 + t317;
-    let t401 = t268 + t318;
-    let t402 = t269 + t319;
-    let t403 = fma(-2.0 * t236, t267, fma(2.0, t270, fma(-2.0, t265, 2.0 * t264)))
-        + t321;
-    let t30_f = fma(-t226, t248, fma(t225, t249, fma(-t224, t247, t226 * t245)));
-    let t404 = fma(-t236, t268, fma(-t237, t267, t30_f)) + t322;
-    let t31_f = fma(-t226, t249, fma(t225, t250, fma(-t225, t245, t224 * t246)));
-    let t405 = fma(-t236, t269, fma(-t238, t267, t31_f)) + t323;
-    let t406 = fma(-2.0 * t237, t268, fma(2.0, t270, fma(-2.0, t266, 2.0 * t265)))
-        + t324;
-    let t32_f = fma(-t224, t250, fma(t226, t247, fma(-t225, t246, t224 * t248)));
-    let t407 = fma(-t237, t269, fma(-t238, t268, t32_f)) + t325;
-    let t408 = fma(-2.0 * t238, t269, fma(2.0, t270, fma(-2.0, t264, 2.0 * t266)))
-        + t326;
-    let t33_f = fma(t229, t252, fma(t226, t257, fma(t225, t256, t224 * t255)));
-    let t409 = fma(-t228, t253, t33_f) + t327;
-    let t34_f = fma(t227, t253, fma(t226, t259, fma(t225, t258, t224 * t256)));
-    let t410 = fma(-t229, t251, t34_f) + t328;
-    let t35_f = fma(t228, t251, fma(t226, t260, fma(t225, t259, t224 * t257)));
-    let t411 = fma(-t227, t252, t35_f) + t329;
-    let t412 = fma(t225, t253, fma(-t226, t252, p.m5 * t227)) + t330;
-    let t413 = fma(t226, t251, fma(-t224, t253, p.m5 * t228)) + t331;
-    let t414 = fma(t224, t252, fma(-t225, t251, p.m5 * t229)) + t332;
-    let t36_f = fma(t223, t392, fma(t43, t396, fma(t40, t395, t37 * t394)));
-    let t415 = fma(-t222, t393, t36_f);
-    let t37_f = fma(t221, t393, fma(t43, t398, fma(t40, t397, t37 * t395)));
-    let t416 = fma(-t223, t391, t37_f);
-    let t38_f = fma(t222, t391, fma(t43, t399, fma(t40, t398, t37 * t396)));
-    let t417 = fma(-t221, t392, t38_f);
-    let t418 = fma(t40, t393, fma(-t43, t392, t221 * t390));
-    let t419 = fma(t43, t391, fma(-t37, t393, t222 * t390));
-    let t420 = fma(t37, t392, fma(-t40, t391, t223 * t390));
-    let t421 = t37 * t403;
-    let t422 = t40 * t404;
-    let t423 = t43 * t405;
-    let t424 = t37 * t404;
-    let t425 = t40 * t406;
-    let t426 = t43 * t407;
-    let t427 = t37 * t405;
-    let t428 = t40 * t407;
-    let t429 = t43 * t408;
-    let t430 = t223 * t401;
-    let t431 = t222 * t402;
-    let t432 = t221 * t402;
-    let t433 = t223 * t400;
-    let t434 = t222 * t400;
-    let t435 = t221 * t401;
-    let t436 = t43 * t401;
-    let t437 = t40 * t402;
-    let t438 = t37 * t402;
-    let t439 = t43 * t400;
-    let t440 = t40 * t400;
-    let t441 = t37 * t401;
-    let t442 = t40 * t411;
-    let t443 = t43 * t410;
-    let t444 = t43 * t409;
-    let t445 = t37 * t411;
-    let t446 = t37 * t410;
-    let t447 = t40 * t409;
-    let t448 = t222 * t414;
-    let t449 = t223 * t413;
-    let t450 = t223 * t412;
-    let t451 = t221 * t414;
-    let t452 = t221 * t413;
-    let t453 = t222 * t412;
-    let t454 = t40 * t414;
-    let t455 = t43 * t413;
-    let t456 = t43 * t412;
-    let t457 = t37 * t414;
-    let t458 = t37 * t413;
-    let t459 = t40 * t412;
-    let t39_f = fma(-0.5, t436, fma(t231, t393, fma(-t232, t392, t233 * t390)));
-    let t460 = fma(-0.5, t455, fma(0.5, t454, fma(0.5, t437, t39_f)));
-    let t40_f = fma(-0.5, t438, fma(t232, t391, fma(-t230, t393, t234 * t390)));
-    let t461 = fma(-0.5, t457, fma(0.5, t456, fma(0.5, t439, t40_f)));
-    let t41_f = fma(-0.5, t440, fma(t230, t392, fma(-t231, t391, t235 * t390)));
-    let t462 = fma(-0.5, t459, fma(0.5, t458, fma(0.5, t441, t41_f)));
-    let t463 = fma(0.5, t455, fma(-0.5, t454, fma(-0.5, t436, 0.5 * t437)));
-    let t464 = fma(0.5, t457, fma(-0.5, t456, fma(-0.5, t438, 0.5 * t439)));
-    let t465 = fma(0.5, t459, fma(-0.5, t458, fma(-0.5, t440, 0.5 * t441)));
-    let t466 = p.m4 + t390;
-    let t467 = t201 + t391;
-    let t468 = t202 + t392;
-    let t469 = t203 + t393;
-    let t470 = t205 + t394;
-    let t471 = t206 + t395;
-    let t472 = t207 + t396;
-    let t473 = t208 + t397;
-    let t474 = t209 + t398;
-    let t475 = t210 + t399;
-    let t476 = t217 + t400;
-    let t477 = t218 + t401;
-    let t478 = t219 + t402;
-    let t479 = fma(-2.0 * t187, t217, fma(2.0, t220, fma(-2.0, t215, 2.0 * t214)))
-        + t403;
-    let t42_f = fma(-dq1, t198, fma(t179, t199, fma(-t178, t197, dq1 * t195)));
-    let t480 = fma(-t187, t218, fma(-t188, t217, t42_f)) + t404;
-    let t43_f = fma(-dq1, t199, fma(t179, t200, fma(-t179, t195, t178 * t196)));
-    let t481 = fma(-t187, t219, fma(-t189, t217, t43_f)) + t405;
-    let t482 = fma(-2.0 * t188, t218, fma(2.0, t220, fma(-2.0, t216, 2.0 * t215)))
-        + t406;
-    let t44_f = fma(-t178, t200, fma(dq1, t197, fma(-t179, t196, t178 * t198)));
-    let t483 = fma(-t188, t219, fma(-t189, t218, t44_f)) + t407;
-    let t45_f = fma(t182, t202, fma(dq1, t207, fma(t179, t206, t178 * t205)));
-    let t484 = fma(-t181, t203, t45_f) + t409;
-    let t46_f = fma(t180, t203, fma(dq1, t209, fma(t179, t208, t178 * t206)));
-    let t485 = fma(-t182, t201, t46_f) + t410;
-    let t47_f = fma(t181, t201, fma(dq1, t210, fma(t179, t209, t178 * t207)));
-    let t486 = fma(-t180, t202, t47_f) + t411;
-    let t487 = fma(t179, t203, fma(-dq1, t202, p.m4 * t180)) + t412;
-    let t488 = fma(dq1, t201, fma(-t178, t203, p.m4 * t181)) + t413;
-    let t489 = fma(t178, t202, fma(-t179, t201, p.m4 * t182)) + t414;
-    let t490 = fma(-t176, t469, fma(t177, t468, fma(t17, t471, t18 * t470)));
-    let t491 = fma(-t177, t467, fma(t175, t469, fma(t17, t473, t18 * t471)));
-    let t492 = fma(-t175, t468, fma(t176, t467, fma(t17, t474, t18 * t472)));
-    let t493 = fma(t17, t469, t175 * t466);
-    let t494 = fma(-t18, t469, t176 * t466);
-    let t495 = fma(t18, t468, fma(-t17, t467, t177 * t466));
-    let t496 = t18 * t479;
-    let t497 = t17 * t480;
-    let t498 = t18 * t480;
-    let t499 = t17 * t482;
-    let t500 = t18 * t481;
-    let t501 = t17 * t483;
-    let t502 = t177 * t477;
-    let t503 = t176 * t478;
-    let t504 = t175 * t478;
-    let t505 = t177 * t476;
-    let t506 = t176 * t476;
-    let t507 = t175 * t477;
-    let t508 = t17 * t478;
-    let t509 = t18 * t478;
-    let t510 = t17 * t476;
-    let t511 = t18 * t477;
-    let t512 = t17 * t486;
-    let t513 = t18 * t486;
-    let t514 = t18 * t485;
-    let t515 = t17 * t484;
-    let t516 = t176 * t489;
-    let t517 = t177 * t488;
-    let t518 = t177 * t487;
-    let t519 = t175 * t489;
-    let t520 = t175 * t488;
-    let t521 = t176 * t487;
-    let t522 = t17 * t489;
-    let t523 = t18 * t489;
-    let t524 = t18 * t488;
-    let t525 = t17 * t487;
-    let t48_f = fma(0.5, t508, fma(t90, t469, fma(-t183, t468, t184 * t466)));
-    let t526 = fma(0.5, t522, t48_f);
-    let t49_f = fma(-0.5, t509, fma(t183, t467, fma(-t89, t469, t185 * t466)));
-    let t527 = fma(-0.5, t523, t49_f);
-    let t528 = fma(-0.5, t522, 0.5 * t508);
-    let t529 = fma(-0.5, t509, 0.5 * t523);
-    let t530 = fma(0.5, t525, fma(-0.5, t524, fma(-0.5, t510, 0.5 * t511)));
-    let t531 = p.m3 + t466;
-    let t532 = t155 + t467;
-    let t533 = t156 + t468;
-    let t534 = t157 + t469;
-    let t535 = t159 + t470;
-    let t536 = t160 + t471;
-    let t537 = t161 + t472;
-    let t538 = t162 + t473;
-    let t539 = t163 + t474;
-    let t540 = t164 + t475;
-    let t541 = t171 + t476;
-    let t542 = t172 + t477;
-    let t543 = t173 + t478;
-    let t544 = fma(-2.0 * t141, t171, fma(2.0, t174, fma(-2.0, t169, 2.0 * t168)))
-        + t479;
-    let t50_f = fma(-dq1, t152, fma(t133, t153, fma(-t132, t151, dq1 * t149)));
-    let t545 = fma(-t141, t172, fma(-t142, t171, t50_f)) + t480;
-    let t51_f = fma(-dq1, t153, fma(t133, t154, fma(-t133, t149, t132 * t150)));
-    let t546 = fma(-t141, t173, fma(-t143, t171, t51_f)) + t481;
-    let t547 = fma(-2.0 * t142, t172, fma(2.0, t174, fma(-2.0, t170, 2.0 * t169)))
-        + t482;
-    let t52_f = fma(-t132, t154, fma(dq1, t151, fma(-t133, t150, t132 * t152)));
-    let t548 = fma(-t142, t173, fma(-t143, t172, t52_f)) + t483;
-    let t53_f = fma(t136, t156, fma(dq1, t161, fma(t133, t160, t132 * t159)));
-    let t549 = fma(-t135, t157, t53_f) + t484;
-    let t54_f = fma(t134, t157, fma(dq1, t163, fma(t133, t162, t132 * t160)));
-    let t550 = fma(-t136, t155, t54_f) + t485;
-    let t55_f = fma(t135, t155, fma(dq1, t164, fma(t133, t163, t132 * t161)));
-    let t551 = fma(-t134, t156, t55_f) + t486;
-    let t552 = fma(t133, t157, fma(-dq1, t156, p.m3 * t134)) + t487;
-    let t553 = fma(dq1, t155, fma(-t132, t157, p.m3 * t135)) + t488;
-    let t554 = fma(t132, t156, fma(-t133, t155, p.m3 * t136)) + t489;
-    let t555 = fma(-t130, t534, fma(t131, t533, fma(t17, t536, t18 * t535)));
-    let t556 = fma(-t131, t532, fma(t129, t534, fma(t17, t538, t18 * t536)));
-    let t557 = fma(-t129, t533, fma(t130, t532, fma(t17, t539, t18 * t537)));
-    let t558 = fma(t17, t534, t129 * t531);
-    let t559 = fma(-t18, t534, t130 * t531);
-    let t560 = fma(t18, t533, fma(-t17, t532, t131 * t531));
-    let t561 = t18 * t544;
-    let t562 = t17 * t545;
-    let t563 = t18 * t545;
-    let t564 = t17 * t547;
-    let t565 = t18 * t546;
-    let t566 = t17 * t548;
-    let t567 = t131 * t542;
-    let t568 = t130 * t543;
-    let t569 = t129 * t543;
-    let t570 = t131 * t541;
-    let t571 = t130 * t541;
-    let t572 = t129 * t542;
-    let t573 = t17 * t543;
-    let t574 = t18 * t543;
-    let t575 = t17 * t551;
-    let t576 = t18 * t551;
-    let t577 = t18 * t550;
-    let t578 = t17 * t549;
-    let t579 = t130 * t554;
-    let t580 = t131 * t553;
-    let t581 = t131 * t552;
-    let t582 = t129 * t554;
-    let t583 = t129 * t553;
-    let t584 = t130 * t552;
-    let t585 = t17 * t554;
-    let t586 = t18 * t554;
-    let t587 = fma(-0.5, t585, 0.5 * t573);
-    let t588 = fma(-0.5, t574, 0.5 * t586);
-    let t589 = p.m2 + t531;
-    let t590 = t109 + t532;
-    let t591 = t110 + t533;
-    let t592 = t111 + t534;
-    let t593 = t114 + t536;
-    let t594 = t115 + t537;
-    let t595 = t117 + t539;
-    let t596 = t118 + t540;
-    let t597 = t127 + t543;
-    let t56_f = fma(-dq1, t106, fma(t86, t107, fma(-t85, t105, dq1 * t103)));
-    let t598 = fma(-t95, t126, fma(-t96, t125, t56_f)) + t545;
-    let t57_f = fma(t88, t109, fma(dq1, t118, fma(t86, t117, t85 * t115)));
-    let t599 = fma(-t87, t110, t57_f) + t551;
-    let t600 = fma(-t86, t109, t85 * t110) + t554;
-    let t601 = fma(-t84, t592, fma(t17, t593, t18 * (t113 + t535)));
-    let t602 = fma(t83, t592, fma(t17, t116 + t538, t18 * t593));
-    let t603 = fma(-t83, t591, fma(t84, t590, fma(t17, t595, t18 * t594)));
-    let t604 = fma(t17, t592, t83 * t589);
-    let t605 = fma(-t18, t592, t84 * t589);
-    let t58_f = fma(-dq1, t107, fma(t86, t108, fma(-t86, t103, t85 * t104)));
-    let t606 = t18 * (fma(-t95, t127, fma(-t97, t125, t58_f)) + t546);
-    let t59_f = fma(-t85, t108, fma(dq1, t105, fma(-t86, t104, t85 * t106)));
-    let t607 = t17 * (fma(-t96, t127, fma(-t97, t126, t59_f)) + t548);
-    let t608 = t84 * (t125 + t541);
-    let t609 = t83 * (t126 + t542);
-    let t610 = t18 * (fma(t87, t111, fma(dq1, t117, fma(t86, t116, t85 * t114))) + t550);
-    let t611 = t17
-        * (fma(-t88, t111, fma(dq1, t115, fma(t86, t114, t85 * t113))) + t549);
-    let t612 = t83 * (fma(dq1, t109, fma(-t85, t111, p.m2 * t88)) + t553);
-    let t613 = t84 * (fma(t86, t111, fma(-dq1, t110, p.m2 * t87)) + t552);
-    let t614 = fma(
-        -t82,
-        p.m1 * t82,
-        fma(p.m1, fma(t82, t82, fma(t81, t81, t80 * t80)), p.i1zz),
-    ) + t596;
-    let t615 = t18 * t555;
-    let t616 = t17 * t556;
-    let t617 = t18 * t490;
-    let t618 = t17 * t491;
-    let t60_f = fma(t186, t468, fma(t183, t472, fma(t90, t471, t89 * t470)));
-    let t61_f = fma(0.5, t497, fma(0.5, t496, fma(-t185, t469, t60_f)));
-    let t62_f = fma(0.5, t512, fma(-0.5, t503, fma(0.5, t502, t61_f)));
-    let t619 = t18 * fma(-0.5, t517, fma(0.5, t516, t62_f));
-    let t63_f = fma(t184, t469, fma(t183, t474, fma(t90, t473, t89 * t471)));
-    let t64_f = fma(0.5, t499, fma(0.5, t498, fma(-t186, t467, t63_f)));
-    let t65_f = fma(-0.5, t513, fma(-0.5, t505, fma(0.5, t504, t64_f)));
-    let t620 = t17 * fma(-0.5, t519, fma(0.5, t518, t65_f));
-    let t621 = t18 * t415;
-    let t622 = t17 * t416;
-    let t66_f = fma(t235, t392, fma(t232, t396, fma(t231, t395, t230 * t394)));
-    let t67_f = fma(0.5, t422, fma(0.5, t421, fma(-t234, t393, t66_f)));
-    let t68_f = fma(-0.5, t431, fma(0.5, t430, fma(0.5, t423, t67_f)));
-    let t69_f = fma(0.5, t448, fma(-0.5, t443, fma(0.5, t442, t68_f)));
-    let t623 = t18 * fma(-0.5, t449, t69_f);
-    let t70_f = fma(t233, t393, fma(t232, t398, fma(t231, t397, t230 * t395)));
-    let t71_f = fma(0.5, t425, fma(0.5, t424, fma(-t235, t391, t70_f)));
-    let t72_f = fma(-0.5, t433, fma(0.5, t432, fma(0.5, t426, t71_f)));
-    let t73_f = fma(0.5, t450, fma(-0.5, t445, fma(0.5, t444, t72_f)));
-    let t624 = t17 * fma(-0.5, t451, t73_f);
-    let t625 = t18 * t333;
-    let t626 = t17 * t334;
-    let t627 = t18 * t378;
-    let t628 = t17 * t379;
-    let t629 = t89 * t555;
-    let t630 = t90 * t556;
-    let t74_f = fma(-0.5, t568, fma(0.5, t567, fma(0.5, t562, 0.5 * t561)));
-    let t631 = t18 * fma(0.5, t580, fma(-0.5, t579, fma(-0.5, t575, t74_f)));
-    let t75_f = fma(-0.5, t570, fma(0.5, t569, fma(0.5, t564, 0.5 * t563)));
-    let t632 = t17 * fma(0.5, t582, fma(-0.5, t581, fma(0.5, t576, t75_f)));
-    let t633 = t89 * t490;
-    let t634 = t90 * t491;
-    let t76_f = fma(-0.5, t503, fma(0.5, t502, fma(0.5, t497, 0.5 * t496)));
-    let t635 = t18 * fma(0.5, t517, fma(-0.5, t516, fma(-0.5, t512, t76_f)));
-    let t77_f = fma(-0.5, t505, fma(0.5, t504, fma(0.5, t499, 0.5 * t498)));
-    let t636 = t17 * fma(0.5, t519, fma(-0.5, t518, fma(0.5, t513, t77_f)));
-    let t637 = t89 * t415;
-    let t638 = t90 * t416;
-    let t78_f = fma(0.5, t430, fma(0.5, t423, fma(0.5, t422, 0.5 * t421)));
-    let t79_f = fma(0.5, t443, fma(-0.5, t442, fma(-0.5, t431, t78_f)));
-    let t639 = t18 * fma(0.5, t449, fma(-0.5, t448, t79_f));
-    let t80_f = fma(0.5, t432, fma(0.5, t426, fma(0.5, t425, 0.5 * t424)));
-    let t81_f = fma(0.5, t445, fma(-0.5, t444, fma(-0.5, t433, t80_f)));
-    let t640 = t17 * fma(0.5, t451, fma(-0.5, t450, t81_f));
-    let t641 = t89 * t333;
-    let t642 = t90 * t334;
-    let t643 = t18 * t384;
-    let t644 = t17 * t385;
-    let t645 = t5
+    let t206 = p.m6 * t191;
+    let t207 = p.m6 * t192;
+    let t208 = p.m6 * t193;
+    let t209 = p.m6 * fma(t193, t193, fma(t192, t192, t191 * t191));
+    let t210 = fma(-t191, t206, t200) + t209;
+    let t211 = fma(-t192, t206, t201);
+    let t212 = fma(-t193, t206, t202);
+    let t213 = fma(-t192, t207, t203 + t209);
+    let t214 = fma(-t193, t207, t204);
+    let t215 = fma(-t193, t208, t205 + t209);
+    let t216 = fma(-t181, t192, fma(t180, t193, t182));
+    let t217 = fma(-t179, t193, fma(t181, t191, t183));
+    let t218 = fma(-t180, t191, fma(t179, t192, t184));
+    let t219 = t180 * t202;
+    let t220 = t181 * t201;
+    let t221 = t179 * t204;
+    let t222 = p.m6 * t216;
+    let t223 = p.m6 * t217;
+    let t224 = p.m6 * t218;
+    let t225 = p.m6 * fma(t193, t218, fma(t192, t217, t191 * t216));
+    let t0_f = fma(-t181, t203, fma(t180, t204, fma(-t179, t202, t181 * t200)));
+    let t226 = fma(-t191, t223, fma(-t192, t222, t0_f));
+    let t1_f = fma(-t181, t204, fma(t180, t205, fma(-t180, t200, t179 * t201)));
+    let t227 = fma(-t191, t224, fma(-t193, t222, t1_f));
+    let t228 = fma(-2.0 * t192, t223, fma(2.0, t225, fma(-2.0, t221, 2.0 * t220)));
+    let t2_f = fma(-t179, t205, fma(t181, t202, fma(-t180, t201, t179 * t203)));
+    let t229 = fma(-t192, t224, fma(-t193, t223, t2_f));
+    let t230 = fma(-2.0 * t193, t224, fma(2.0, t225, fma(-2.0, t219, 2.0 * t221)));
+    let t3_f = fma(t184, t207, fma(t181, t212, fma(t180, t211, t179 * t210)));
+    let t231 = fma(-t183, t208, t3_f);
+    let t4_f = fma(t182, t208, fma(t181, t214, fma(t180, t213, t179 * t211)));
+    let t232 = fma(-t184, t206, t4_f);
+    let t5_f = fma(t183, t206, fma(t181, t215, fma(t180, t214, t179 * t212)));
+    let t233 = fma(-t182, t207, t5_f);
+    let t234 = fma(t180, t208, fma(-t181, t207, p.m6 * t182));
+    let t235 = fma(t181, t206, fma(-t179, t208, p.m6 * t183));
+    let t236 = fma(t179, t207, fma(-t180, t206, p.m6 * t184));
+    let t6_f = fma(t178, t207, fma(t38, t212, fma(t36, t211, t33 * t210)));
+    let t237 = fma(-t177, t208, t6_f);
+    let t7_f = fma(t176, t208, fma(t38, t214, fma(t36, t213, t33 * t211)));
+    let t238 = fma(-t178, t206, t7_f);
+    let t8_f = fma(t177, t206, fma(t38, t215, fma(t36, t214, t33 * t212)));
+    let t239 = fma(-t176, t207, t8_f);
+    let t240 = fma(t36, t208, fma(-t38, t207, p.m6 * t176));
+    let t241 = fma(t38, t206, fma(-t33, t208, p.m6 * t177));
+    let t242 = fma(t33, t207, fma(-t36, t206, p.m6 * t178));
+    let t243 = t33 * fma(-2.0 * t191, t222, fma(2.0, t225, fma(-2.0, t220, 2.0 * t219)));
+    let t244 = t36 * t226;
+    let t245 = t38 * t227;
+    let t246 = t33 * t226;
+    let t247 = t36 * t228;
+    let t248 = t38 * t229;
+    let t249 = t33 * t227;
+    let t250 = t36 * t229;
+    let t251 = t38 * t230;
+    let t252 = t178 * t223;
+    let t253 = t177 * t224;
+    let t254 = t176 * t224;
+    let t255 = t178 * t222;
+    let t256 = t177 * t222;
+    let t257 = t176 * t223;
+    let t258 = t38 * t223;
+    let t259 = t36 * t224;
+    let t260 = t33 * t224;
+    let t261 = t38 * t222;
+    let t262 = t36 * t222;
+    let t263 = t33 * t223;
+    let t264 = t36 * t233;
+    let t265 = t38 * t232;
+    let t266 = t38 * t231;
+    let t267 = t33 * t233;
+    let t268 = t33 * t232;
+    let t269 = t36 * t231;
+    let t270 = t177 * t236;
+    let t271 = t178 * t235;
+    let t272 = t178 * t234;
+    let t273 = t176 * t236;
+    let t274 = t176 * t235;
+    let t275 = t177 * t234;
+    let t276 = t36 * t236;
+    let t277 = t38 * t235;
+    let t278 = t38 * t234;
+    let t279 = t33 * t236;
+    let t280 = t33 * t235;
+    let t281 = t36 * t234;
+    let t9_f = fma(t188, t208, fma(t187, t214, fma(t186, t213, t185 * t211)));
+    let t10_f = fma(0.5, t247, fma(0.5, t246, fma(-t190, t206, t9_f)));
+    let t11_f = fma(-0.5, t255, fma(0.5, t254, fma(0.5, t248, t10_f)));
+    let t12_f = fma(0.5, t272, fma(-0.5, t267, fma(0.5, t266, t11_f)));
+    let t282 = fma(-0.5, t273, t12_f);
+    let t13_f = fma(t189, t206, fma(t187, t215, fma(t186, t214, t185 * t212)));
+    let t14_f = fma(0.5, t250, fma(0.5, t249, fma(-t188, t207, t13_f)));
+    let t15_f = fma(-0.5, t257, fma(0.5, t256, fma(0.5, t251, t14_f)));
+    let t16_f = fma(0.5, t274, fma(-0.5, t269, fma(0.5, t268, t15_f)));
+    let t283 = fma(-0.5, t275, t16_f);
+    let t17_f = fma(-0.5, t258, fma(t186, t208, fma(-t187, t207, p.m6 * t188)));
+    let t284 = fma(-0.5, t277, fma(0.5, t276, fma(0.5, t259, t17_f)));
+    let t18_f = fma(-0.5, t262, fma(t185, t207, fma(-t186, t206, p.m6 * t190)));
+    let t285 = fma(-0.5, t281, fma(0.5, t280, fma(0.5, t263, t18_f)));
+    let t19_f = fma(0.5, t254, fma(0.5, t248, fma(0.5, t247, 0.5 * t246)));
+    let t20_f = fma(0.5, t267, fma(-0.5, t266, fma(-0.5, t255, t19_f)));
+    let t286 = fma(0.5, t273, fma(-0.5, t272, t20_f));
+    let t21_f = fma(0.5, t256, fma(0.5, t251, fma(0.5, t250, 0.5 * t249)));
+    let t22_f = fma(0.5, t269, fma(-0.5, t268, fma(-0.5, t257, t21_f)));
+    let t287 = fma(0.5, t275, fma(-0.5, t274, t22_f));
+    let t288 = fma(0.5, t277, fma(-0.5, t276, fma(-0.5, t258, 0.5 * t259)));
+    let t289 = fma(0.5, t281, fma(-0.5, t280, fma(-0.5, t262, 0.5 * t263)));
+    let t290 = t65;
+    let t291 = t158 + t206;
+    let t292 = t159 + t207;
+    let t293 = t160 + t208;
+    let t294 = t163 + t211;
+    let t295 = t164 + t212;
+    let t296 = t165 + t213;
+    let t297 = t166 + t214;
+    let t298 = t167 + t215;
+    let t299 = t172 + t222;
+    let t300 = t173 + t223;
+    let t23_f = fma(-t135, t157, fma(t136, t154, fma(-t112, t153, t135 * t155)));
+    let t301 = fma(-t145, t174, fma(-t146, t173, t23_f)) + t229;
+    let t302 = fma(-2.0 * t146, t174, fma(2.0, t175, fma(-2.0 * t112, t154, 2.0 * t171)))
+        + t230;
+    let t24_f = fma(t114, t159, fma(t136, t164, fma(t112, t163, t135 * t162)));
+    let t303 = fma(-t137, t160, t24_f) + t231;
+    let t304 = fma(t112, t160, fma(-t136, t159, p.m5 * t113)) + t234;
+    let t305 = fma(t136, t158, fma(-t135, t160, p.m5 * t137)) + t235;
+    let t306 = fma(-t134, t293, fma(t31, t295, t28 * (t162 + t210)));
+    let t307 = fma(t31, t297, t28 * t294);
+    let t308 = fma(t134, t291, fma(t31, t298, t28 * t295));
+    let t309 = -t31 * t292;
+    let t310 = fma(t31, t291, fma(-t28, t293, t134 * t290));
+    let t311 = t28 * t292;
+    let t25_f = fma(-t136, t155, fma(t112, t156, fma(-t135, t154, t136 * t152)));
+    let t312 = t28 * (fma(-t144, t173, fma(-t145, t172, t25_f)) + t226);
+    let t313 = t31 * t301;
+    let t26_f = fma(-t136, t156, fma(t112, t157, fma(-t112, t152, t135 * t153)));
+    let t314 = t28 * (fma(-t144, t174, fma(-t146, t172, t26_f)) + t227);
+    let t315 = t31 * t302;
+    let t316 = t134 * t299;
+    let t317 = t31 * t300;
+    let t318 = t28 * t300;
+    let t319 = t31 * t303;
+    let t27_f = fma(t137, t158, fma(t136, t167, fma(t112, t166, t135 * t164)));
+    let t320 = t28 * (fma(-t113, t159, t27_f) + t233);
+    let t28_f = fma(t113, t160, fma(t136, t166, fma(t112, t165, t135 * t163)));
+    let t321 = t28 * (fma(-t114, t158, t28_f) + t232);
+    let t322 = t134 * t304;
+    let t323 = t31 * t305;
+    let t324 = t28 * t305;
+    let t29_f = fma(t141, t293, fma(t140, t297, fma(t139, t296, t138 * t294)));
+    let t30_f = fma(0.5, t313, fma(0.5, t312, fma(-t143, t291, t29_f)));
+    let t325 = fma(-0.5, t320, fma(0.5, t319, t30_f));
+    let t31_f = fma(-0.5, t317, fma(t139, t293, fma(-t140, t292, t141 * t290)));
+    let t326 = fma(-0.5, t323, t31_f);
+    let t32_f = fma(0.5, t318, fma(t138, t292, fma(-t139, t291, t143 * t290)));
+    let t327 = fma(0.5, t324, t32_f);
+    let t328 = fma(0.5, t320, fma(-0.5, t319, fma(0.5, t313, 0.5 * t312)));
+    let t329 = fma(-0.5, t317, 0.5 * t323);
+    let t330 = fma(-0.5, t324, 0.5 * t318);
+    let t331 = p.m4 + t290;
+    let t332 = t122 + t291;
+    let t333 = t123 + t292;
+    let t334 = t124 + t293;
+    let t335 = t126 + t294;
+    let t336 = t127 + t295;
+    let t337 = fma(-p.c4y, t123, p.i4yy + t125) + t296;
+    let t338 = fma(-t119, t123, fma(p.i4yz, t31, p.i4xy * t30)) + t297;
+    let t339 = fma(p.m4, t128, t299);
+    let t340 = t131 + t300;
+    let t341 = t132 + (t174 + t224);
+    let t342 = fma(-2.0 * p.c4y, t131, fma(2.0, t133, 2.0 * dq1 * t120))
+        + (fma(-2.0 * t145, t173, fma(2.0, t175, fma(-2.0, t171, 2.0 * t136 * t153)))
+            + t228);
+    let t343 = fma(-p.c4y, t132, fma(-t119, t131, fma(-t112, t120, dq1 * t121))) + t301;
+    let t344 = fma(t114, t123, fma(dq1, t127, t112 * t126)) + t303;
+    let t345 = fma(t112, t124, fma(-dq1, t123, p.m4 * t113)) + t304;
+    let t346 = fma(dq1, t122, t305);
+    let t347 = fma(-t112, t122, p.m4 * t114)
+        + (fma(t135, t159, fma(-t112, t158, p.m5 * t114)) + t236);
+    let t348 = fma(-t29, t332, fma(t111, t334, t337));
+    let t349 = fma(t111, t331, t334);
+    let t350 = fma(t29, t331, -t332);
+    let t351 = t111 * t341;
+    let t352 = t29 * t339;
+    let t353 = t111 * t340;
+    let t354 = t29 * t345;
+    let t355 = t111 * t347;
+    let t356 = t111 * t346;
+    let t33_f = fma(-t117, t332, fma(t115, t334, fma(t69, t335, 0.5 * t342)));
+    let t34_f = fma(0.5, t354, fma(-0.5, t352, fma(0.5, t351, t33_f)));
+    let t357 = fma(-0.5, t355, t34_f);
+    let t358 = fma(t115, t331, fma(0.5, t347, 0.5 * t341));
+    let t35_f = fma(-0.5, t354, fma(-0.5, t352, fma(0.5, t351, 0.5 * t342)));
+    let t359 = fma(0.5, t355, t35_f);
+    let t360 = fma(-0.5, t347, 0.5 * t341);
+    let t361 = fma(-0.5, t339, 0.5 * t345);
+    let t362 = p.m3 + t331;
+    let t363 = t99 + t332;
+    let t364 = t100 + t333;
+    let t365 = t101 + t334;
+    let t366 = t103 + t335;
+    let t367 = t104 + t336;
+    let t368 = fma(-p.c3y, t100, p.i3yy + t102) + t337;
+    let t369 = fma(-t96, t100, fma(p.i3yz, t25, p.i3xy * t24)) + t338;
+    let t370 = fma(p.m3, t105, t339);
+    let t371 = t108 + t340;
+    let t372 = t109 + t341;
+    let t373 = fma(-2.0 * p.c3y, t108, fma(2.0, t110, 2.0 * dq1 * t97)) + t342;
+    let t374 = fma(-p.c3y, t109, fma(-t96, t108, fma(-t89, t97, dq1 * t98))) + t343;
+    let t375 = fma(t91, t100, fma(dq1, t104, t89 * t103)) + t344;
+    let t376 = fma(t89, t101, fma(-dq1, t100, p.m3 * t90)) + t345;
+    let t377 = fma(dq1, t99, t346);
+    let t378 = fma(-t89, t99, p.m3 * t91) + t347;
+    let t379 = fma(-t23, t363, fma(t88, t365, t368));
+    let t380 = fma(t88, t362, t365);
+    let t381 = fma(t23, t362, -t363);
+    let t382 = t88 * t372;
+    let t383 = t23 * t370;
+    let t384 = t88 * t371;
+    let t385 = t23 * t376;
+    let t386 = t88 * t378;
+    let t387 = t88 * t377;
+    let t36_f = fma(-0.5, t385, fma(-0.5, t383, fma(0.5, t382, 0.5 * t373)));
+    let t388 = fma(0.5, t386, t36_f);
+    let t389 = fma(-0.5, t378, 0.5 * t372);
+    let t390 = t77 + t363;
+    let t391 = t79 + t365;
+    let t392 = t86 + t372;
+    let t393 = fma(-p.c2y, t86, fma(-t73, t85, fma(-dq2, t75, dq1 * t76))) + t374;
+    let t394 = fma(dq1, t82, dq2 * t81) + t375;
+    let t395 = -dq2 * t77 + t378;
+    let t396 = t66 * (t85 + t371);
+    let t397 = t66 * fma(dq1, t77, t377);
+    let t398 = fma(
+        -p.c1z,
+        p.m1 * p.c1z,
+        fma(p.m1, fma(p.c1z, p.c1z, fma(p.c1x, p.c1x, p.c1y * p.c1y)), p.i1zz),
+    )
+        + (fma(
+            -t73,
+            t79,
+            fma(t16, fma(p.i2zz, t16, p.i2xz * t18), t18 * fma(p.i2xx, t18, t74)) + t80,
+        )
+            + (fma(
+                -t96,
+                t101,
+                fma(
+                    t25,
+                    fma(p.i3zz, t25, p.i3xz * t24),
+                    t24 * fma(p.i3xz, t25, p.i3xx * t24),
+                ) + t102,
+            )
+                + (fma(
+                    -t119,
+                    t124,
+                    fma(
+                        t31,
+                        fma(p.i4zz, t31, p.i4xz * t30),
+                        t30 * fma(p.i4xz, t31, p.i4xx * t30),
+                    ) + t125,
+                ) + t298)));
+    let t399 = t69 * fma(t23, t364, t366);
+    let t400 = t69 * fma(t29, t333, t335);
+    let t401 = t69 * t306;
+    let t402 = t69 * t237;
+    let t403 = fma(t7, t10, t6 * t53);
+    let t404 = t4
         * fma(
             p.g,
-            fma(p.o5x, -p.m5 - p.m6, -t69),
-            fma(p.g * p.m6 * t8, t66, p.g * t7 * fma(p.m6, t67, -t77)),
+            fma(p.o5x, -p.m5 - p.m6, -t56),
+            fma(p.g * p.m6 * t7, t53, p.g * t6 * fma(p.m6, t54, -t64)),
         );
-    let t646 = p.g * t6 * t72;
-    let t647 = t3 * fma(p.g, fma(p.o4x, t73, -t74), t645 + t646);
-    let t648 = fma(
+    let t405 = p.g * t5 * t59;
+    let t406 = t2 * fma(p.g, fma(p.o4x, t60, -t61), t404 + t405);
+    let t407 = fma(
         p.g,
-        fma(p.o5x, t78, t69),
-        fma(p.g * p.m6 * t8, t14, p.g * t7 * fma(p.m6, t11, t77)),
+        fma(p.o5x, t65, t56),
+        fma(p.g * p.m6 * t7, t13, p.g * t6 * fma(p.m6, t10, t64)),
     );
-    let t649 = t6 * t648;
-    let t650 = p.g * t5 * t72;
-    let t651 = fma(p.g, fma(-p.m3, p.c3z, p.o4z * t73), t649 + t650);
-    let t652 = t4 * t651;
-    let t653 = t3 * t651;
-    let t654 = t5 * t648;
-    let t655 = p.g * t6 * fma(p.m6, t68, t70 + t71);
-    let t656 = t4 * fma(p.g, fma(p.o4x, p.m4 + p.m5 + p.m6, t74), t654 + t655);
-    let t657 = t649 + t650;
-    let t658 = fma(p.g * p.m6 * t5 * t8, t65, p.g * p.m6 * t6 * t14);
-    let t659 = 1.0 / t614;
-    let t660 = t603 * t659;
-    let t661 = t557 * t659;
-    let t662 = t492 * t659;
-    let t663 = t417 * t659;
-    let t664 = t335 * t659;
-    let t82_f = fma(t84, t605, fma(t83, t604, fma(t17, t602, t18 * t601)));
-    let t665 = fma(-t614 * t660, t660, t82_f);
-    let t666 = 1.0 / t665;
-    let t667 = t666
-        * fma(-t614 * t660, t661, fma(t84, t559, fma(t83, t558, t615 + t616)));
-    let t668 = t666
-        * fma(-t614 * t660, t662, fma(t84, t494, fma(t83, t493, t617 + t618)));
-    let t669 = t666
-        * fma(-t614 * t660, t663, fma(t84, t419, fma(t83, t418, t621 + t622)));
-    let t670 = t666
-        * fma(-t614 * t660, t664, fma(t84, t337, fma(t83, t336, t625 + t626)));
-    let t83_f = fma(t131, t560, fma(t130, t559, fma(t129, t558, t615 + t616)));
-    let t671 = fma(-t665 * t667, t667, fma(-t614 * t661, t661, t83_f));
-    let t672 = 1.0 / t671;
-    let t84_f = fma(t131, t495, fma(t130, t494, fma(t129, t493, t617 + t618)));
-    let t673 = t672 * fma(-t665 * t667, t668, fma(-t614 * t661, t662, t84_f));
-    let t85_f = fma(t131, t420, fma(t130, t419, fma(t129, t418, t621 + t622)));
-    let t674 = t672 * fma(-t665 * t667, t669, fma(-t614 * t661, t663, t85_f));
-    let t86_f = fma(t131, t338, fma(t130, t337, fma(t129, t336, t625 + t626)));
-    let t675 = t672 * fma(-t665 * t667, t670, fma(-t614 * t661, t664, t86_f));
-    let t87_f = fma(t177, t495, fma(t176, t494, fma(t175, t493, t617 + t618)));
-    let t676 = fma(
-        -t671 * t673,
-        t673,
-        fma(-t665 * t668, t668, fma(-t614 * t662, t662, t87_f)),
+    let t408 = t5 * t407;
+    let t409 = p.g * t4 * t59;
+    let t410 = fma(p.g, fma(-p.m3, p.c3z, p.o4z * t60), t408 + t409);
+    let t411 = t3 * t410;
+    let t412 = t2 * t410;
+    let t413 = t4 * t407;
+    let t414 = p.g * t5 * fma(p.m6, t55, t57 + t58);
+    let t415 = t3 * fma(p.g, fma(p.o4x, p.m4 + p.m5 + p.m6, t61), t413 + t414);
+    let t416 = t408 + t409;
+    let t417 = fma(p.g * p.m6 * t4 * t7, t52, p.g * p.m6 * t5 * t13);
+    let t418 = 1.0 / t398;
+    let t419 = fma(
+        -t66,
+        t78 + t364,
+        fma(-t73, t78, fma(p.i2yz, t16, p.i2xy * t18)) + t369,
+    ) * t418;
+    let t420 = fma(-t88, t364, t369) * t418;
+    let t421 = fma(-t111, t333, t338) * t418;
+    let t422 = t308 * t418;
+    let t423 = t239 * t418;
+    let t424 = fma(
+        -t398 * t419,
+        t419,
+        fma(
+            t66,
+            fma(t66, p.m2 + t362, t391),
+            fma(t66, t391, fma(-p.c2y, t78, p.i2yy + t80) + t368),
+        ),
     );
-    let t677 = 1.0 / t676;
-    let t88_f = fma(t177, t420, fma(t176, t419, fma(t175, t418, t621 + t622)));
-    let t678 = t677
-        * fma(
-            -t671 * t673,
-            t674,
-            fma(-t665 * t668, t669, fma(-t614 * t662, t663, t88_f)),
-        );
-    let t89_f = fma(t177, t338, fma(t176, t337, fma(t175, t336, t625 + t626)));
-    let t679 = t677
-        * fma(
-            -t671 * t673,
-            t675,
-            fma(-t665 * t668, t670, fma(-t614 * t662, t664, t89_f)),
-        );
-    let t90_f = fma(t221, t418, fma(t43, t417, fma(t40, t416, t37 * t415)));
-    let t91_f = fma(-t614 * t663, t663, fma(t223, t420, fma(t222, t419, t90_f)));
-    let t680 = fma(
-        -t676 * t678,
-        t678,
-        fma(-t671 * t674, t674, fma(-t665 * t669, t669, t91_f)),
+    let t425 = 1.0 / t424;
+    let t426 = t425 * fma(-t398 * t419, t420, fma(t66, t380, t379));
+    let t427 = t425 * fma(-t398 * t419, t421, fma(t66, t349, t348));
+    let t428 = t425 * fma(-t398 * t419, t422, fma(t66, t309, t307));
+    let t429 = t425 * fma(-t398 * t419, t423, fma(t66, t240, t238));
+    let t37_f = fma(-t398 * t420, t420, fma(t23, t381, fma(t88, t380, t379)));
+    let t430 = fma(-t424 * t426, t426, t37_f);
+    let t431 = 1.0 / t430;
+    let t38_f = fma(-t398 * t420, t421, fma(t23, t350, fma(t88, t349, t348)));
+    let t432 = t431 * fma(-t424 * t426, t427, t38_f);
+    let t39_f = fma(-t398 * t420, t422, fma(t23, t311, fma(t88, t309, t307)));
+    let t433 = t431 * fma(-t424 * t426, t428, t39_f);
+    let t40_f = fma(-t398 * t420, t423, fma(t23, t242, fma(t88, t240, t238)));
+    let t434 = t431 * fma(-t424 * t426, t429, t40_f);
+    let t41_f = fma(-t398 * t421, t421, fma(t29, t350, fma(t111, t349, t348)));
+    let t435 = fma(-t430 * t432, t432, fma(-t424 * t427, t427, t41_f));
+    let t436 = 1.0 / t435;
+    let t42_f = fma(-t398 * t421, t422, fma(t29, t311, fma(t111, t309, t307)));
+    let t437 = t436 * fma(-t430 * t432, t433, fma(-t424 * t427, t428, t42_f));
+    let t43_f = fma(-t398 * t421, t423, fma(t29, t242, fma(t111, t240, t238)));
+    let t438 = t436 * fma(-t430 * t432, t434, fma(-t424 * t427, t429, t43_f));
+    let t44_f = fma(-t398 * t422, t422, fma(t134, t310, fma(t31, t308, t28 * t306)));
+    let t439 = fma(
+        -t435 * t437,
+        t437,
+        fma(-t430 * t433, t433, fma(-t424 * t428, t428, t44_f)),
     );
-    let t681 = 1.0 / t680;
-    let t92_f = fma(t221, t336, fma(t43, t335, fma(t40, t334, t37 * t333)));
-    let t93_f = fma(-t614 * t663, t664, fma(t223, t338, fma(t222, t337, t92_f)));
-    let t682 = t681
+    let t440 = 1.0 / t439;
+    let t45_f = fma(-t398 * t422, t423, fma(t134, t241, fma(t31, t239, t28 * t237)));
+    let t441 = t440
         * fma(
-            -t676 * t678,
-            t679,
-            fma(-t671 * t674, t675, fma(-t665 * t669, t670, t93_f)),
+            -t435 * t437,
+            t438,
+            fma(-t430 * t433, t434, fma(-t424 * t428, t429, t45_f)),
         );
-    let t94_f = fma(t93, t590, fma(t91, t596, fma(t90, t595, t89 * t594)));
-    let t95_f = fma(0.5, t607, fma(0.5, t606, fma(-t92, t591, t94_f)));
-    let t96_f = fma(0.5, t610, fma(-0.5, t609, fma(0.5, t608, t95_f)));
-    let t97_f = fma(t139, t532, fma(t137, t540, fma(t90, t539, t89 * t537)));
-    let t98_f = fma(0.5, t566, fma(0.5, t565, fma(-t138, t533, t97_f)));
-    let t99_f = fma(0.5, t577, fma(-0.5, t572, fma(0.5, t571, t98_f)));
-    let t100_f = fma(t185, t467, fma(t183, t475, fma(t90, t474, t89 * t472)));
-    let t101_f = fma(0.5, t501, fma(0.5, t500, fma(-t184, t468, t100_f)));
-    let t102_f = fma(0.5, t514, fma(-0.5, t507, fma(0.5, t506, t101_f)));
-    let t103_f = fma(t234, t391, fma(t232, t399, fma(t231, t398, t230 * t396)));
-    let t104_f = fma(0.5, t428, fma(0.5, t427, fma(-t233, t392, t103_f)));
-    let t105_f = fma(-0.5, t435, fma(0.5, t434, fma(0.5, t429, t104_f)));
-    let t106_f = fma(0.5, t452, fma(-0.5, t447, fma(0.5, t446, t105_f)));
-    let t107_f = fma(
+    let t46_f = fma(t70, t390, fma(t69, t82 + t367, fma(-0.5, t394, 0.5 * t393)));
+    let t47_f = fma(t93, t363, fma(t69, t367, fma(-0.5, t375, 0.5 * t374)));
+    let t48_f = fma(t116, t332, fma(t69, t336, fma(-0.5, t344, 0.5 * t343)));
+    let t49_f = fma(t142, t291, fma(t140, t298, fma(t139, t297, t138 * t295)));
+    let t50_f = fma(0.5, t315, fma(0.5, t314, fma(-t141, t292, t49_f)));
+    let t51_f = fma(
         -dq3,
-        fma(-0.5, t584, fma(0.5, t583, fma(-0.5, t578, t99_f))),
+        fma(0.5, t387, fma(-0.5, t384, fma(-t92, t364, t47_f))),
         fma(
             -dq2,
-            fma(-0.5, t613, fma(0.5, t612, fma(-0.5, t611, t96_f))),
+            fma(0.5, t397, fma(-0.5, t396, t46_f)),
             fma(
                 -dq1,
                 0.5
                     * fma(
                         2.0 * p.m1,
-                        fma(t81, dq1 * t80, t80 * (-dq1 * t81)),
-                        fma(
-                            -2.0 * t97,
-                            t127,
-                            fma(2.0, t128, fma(-2.0, t122, 2.0 * t124)),
-                        )
-                            + (fma(
-                                -2.0 * t143,
-                                t173,
-                                fma(2.0, t174, fma(-2.0, t168, 2.0 * t170)),
-                            )
+                        fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
+                        fma(-2.0 * t73, t86, fma(-2.0 * dq2, t76, 2.0 * t87))
+                            + (fma(-2.0 * t96, t109, fma(-2.0 * t89, t98, 2.0 * t110))
                                 + (fma(
-                                    -2.0 * t189,
-                                    t219,
-                                    fma(2.0, t220, fma(-2.0, t214, 2.0 * t216)),
-                                ) + t408)),
+                                    -2.0 * t119,
+                                    t132,
+                                    fma(-2.0 * t112, t121, 2.0 * t133),
+                                ) + t302)),
                     ),
                 u[0],
             ),
         ),
     );
-    let t683 = fma(
+    let t442 = fma(
         -dq6,
-        t380,
+        t283,
         fma(
             -dq5,
-            fma(-0.5, t453, t106_f),
-            fma(-dq4, fma(-0.5, t521, fma(0.5, t520, fma(-0.5, t515, t102_f))), t107_f),
+            fma(-0.5, t322, fma(0.5, t321, fma(0.5, t316, t50_f))),
+            fma(-dq4, fma(0.5, t356, fma(-0.5, t353, fma(-t115, t333, t48_f))), t51_f),
         ),
     );
-    let t108_f = fma(-0.5, t609, fma(0.5, t608, fma(0.5, t607, 0.5 * t606)));
-    let t109_f = fma(-0.5, t612, fma(0.5, t611, fma(-0.5, t610, t108_f)));
-    let t110_f = fma(
-        -0.5 * t17,
-        t599,
-        fma(
-            -0.5 * t84,
-            t597,
-            fma(
-                0.5 * t17,
-                t598,
-                0.5 * t18
-                    * (fma(-2.0 * t95, t125, fma(2.0, t128, fma(-2.0, t123, 2.0 * t122)))
-                        + t544),
-            ),
-        ),
-    );
-    let t111_f = fma(
-        0.5 * t18,
-        t599,
-        fma(
-            0.5 * t83,
-            t597,
-            fma(
-                0.5 * t17,
-                fma(-2.0 * t96, t126, fma(2.0, t128, fma(-2.0, t124, 2.0 * t123)))
-                    + t547,
-                0.5 * t18 * t598,
-            ),
-        ),
-    );
-    let t112_f = fma(t92, t604, fma(t91, t603, fma(t90, t602, t89 * t601)));
-    let t113_f = fma(
-        t18,
-        fma(-0.5 * t84, t600, t110_f),
-        fma(t94, fma(-t17, t590, t18 * t591), fma(t93, t605, t112_f)),
-    );
-    let t114_f = fma(t140, t533, fma(t137, t537, fma(t90, t536, t89 * t535)));
-    let t115_f = fma(0.5, t562, fma(0.5, t561, fma(-t139, t534, t114_f)));
-    let t116_f = fma(0.5, t575, fma(-0.5, t568, fma(0.5, t567, t115_f)));
-    let t117_f = fma(t138, t534, fma(t137, t539, fma(t90, t538, t89 * t536)));
-    let t118_f = fma(0.5, t564, fma(0.5, t563, fma(-t140, t532, t117_f)));
-    let t119_f = fma(-0.5, t576, fma(-0.5, t570, fma(0.5, t569, t118_f)));
-    let t120_f = fma(0.5, t573, fma(t90, t534, fma(-t137, t533, t138 * t531)));
-    let t121_f = fma(-0.5, t574, fma(t137, t532, fma(-t89, t534, t139 * t531)));
-    let t122_f = fma(
+    let t52_f = fma(-t94, t363, fma(t92, t365, fma(t69, t366, 0.5 * t373)));
+    let t53_f = fma(0.5, t385, fma(-0.5, t383, fma(0.5, t382, t52_f)));
+    let t54_f = fma(
         -dq1,
-        fma(0.5, t613, t109_f),
+        fma(-0.5, t397, fma(-0.5, t396, fma(0.5, t394, 0.5 * t393))),
         fma(
-            -t2,
-            fma(-p.g * p.m2, p.c2z, t653 + t656),
+            -t1,
+            fma(-p.g * p.m2, p.c2z, t412 + t415),
             fma(
-                -t1,
+                -t0,
                 fma(
                     p.g,
                     fma(-p.m2, p.c2x, p.o3x * (-p.m3 - p.m4 - p.m5 - p.m6)),
-                    t647 + t652,
+                    t406 + t411,
                 ),
                 u[1],
             ),
         ),
     );
-    let t123_f = fma(
+    let t55_f = fma(
         -dq4,
-        fma(t84, t527, fma(t83, t526, t619 + t620)),
+        fma(t66, t358, t357),
         fma(
             -dq3,
+            fma(t66, fma(t92, t362, fma(0.5, t378, 0.5 * t372)), fma(-0.5, t386, t53_f)),
             fma(
-                t84,
-                fma(-0.5, t586, t121_f),
+                -dq2,
                 fma(
-                    t83,
-                    fma(0.5, t585, t120_f),
+                    t66,
+                    fma(-0.5, t395, 0.5 * t392),
                     fma(
-                        t17,
-                        fma(-0.5, t582, fma(0.5, t581, t119_f)),
-                        t18 * fma(-0.5, t580, fma(0.5, t579, t116_f)),
+                        t71,
+                        -t390,
+                        fma(
+                            t69,
+                            t81 + t366,
+                            fma(
+                                0.5 * t66,
+                                t395,
+                                fma(
+                                    0.5 * t66,
+                                    t392,
+                                    0.5
+                                        * (fma(-2.0 * p.c2y, t85, fma(2.0, t87, 2.0 * dq1 * t75))
+                                            + t373),
+                                ),
+                            ),
+                        ),
                     ),
                 ),
-            ),
-            fma(
-                -dq2,
-                fma(
-                    t84,
-                    fma(-0.5 * t18, t597, 0.5 * t18 * t600),
-                    fma(
-                        t83,
-                        fma(-0.5 * t17, t600, 0.5 * t17 * t597),
-                        fma(t17, fma(0.5 * t83, t600, t111_f), t113_f),
-                    ),
-                ),
-                t122_f,
+                t54_f,
             ),
         ),
     );
-    let t684 = fma(
-        -t660,
-        t683,
-        fma(
-            -dq6,
-            fma(t84, t382, fma(t83, t381, t627 + t628)),
-            fma(-dq5, fma(t84, t461, fma(t83, t460, t623 + t624)), t123_f),
-        ),
+    let t443 = fma(
+        -t419,
+        t442,
+        fma(-dq6, fma(t66, t284, t282), fma(-dq5, fma(t66, t326, t325), t55_f)),
     );
-    let t124_f = fma(-0.5, t572, fma(0.5, t571, fma(0.5, t566, 0.5 * t565)));
-    let t125_f = fma(-0.5, t583, fma(0.5, t578, fma(-0.5, t577, t124_f)));
-    let t126_f = fma(t93, t559, fma(t92, t558, fma(t91, t557, t629 + t630)));
-    let t127_f = fma(
-        t139,
-        t559,
-        fma(t138, t558, fma(t137, t557, t629 + t630 + t631 + t632)),
-    );
-    let t128_f = fma(t130, t588, fma(t129, t587, fma(t140, t560, t127_f)));
-    let t129_f = fma(-0.5, t510, fma(t89, t468, fma(-t90, t467, t186 * t466)));
-    let t130_f = fma(
+    let t56_f = fma(t88, t389, fma(t94, t381, fma(t92, t380, t388 + t399)));
+    let t57_f = fma(
         -dq1,
-        fma(0.5, t584, t125_f),
-        fma(-t2, t653 + t656, fma(-t1, t647 + t652, u[2])),
+        fma(-0.5, t387, fma(-0.5, t384, fma(0.5, t375, 0.5 * t374))),
+        fma(-t1, t412 + t415, fma(-t0, t406 + t411, u[2])),
     );
-    let t131_f = fma(
+    let t58_f = fma(
         -dq4,
         fma(
-            t131,
-            fma(-0.5, t525, fma(0.5, t524, fma(0.5, t511, t129_f))),
-            fma(t130, t527, fma(t129, t526, t619 + t620)),
+            t23,
+            fma(t69, t333, fma(-0.5, t345, fma(-0.5, t339, t117 * t331))),
+            fma(t88, t358, t357),
         ),
         fma(
             -dq3,
-            fma(
-                t131,
-                fma(
-                    0.5 * t17,
-                    t552,
-                    fma(-0.5 * t18, t553, fma(-0.5 * t17, t541, 0.5 * t18 * t542)),
-                ),
-                t128_f,
-            ),
-            fma(
-                -dq2,
-                fma(t84, t588, fma(t83, t587, fma(t94, t560, t126_f) + t631 + t632)),
-                t130_f,
-            ),
+            fma(t23, fma(-0.5, t370, 0.5 * t376), t56_f),
+            fma(-dq2, fma(t66, t389, fma(t71, t381, t388 + t399)), t57_f),
         ),
     );
-    let t132_f = fma(
-        -t661,
-        t683,
+    let t59_f = fma(
+        -t420,
+        t442,
         fma(
             -dq6,
-            fma(t131, t383, fma(t130, t382, fma(t129, t381, t627 + t628))),
-            fma(
-                -dq5,
-                fma(t131, t462, fma(t130, t461, fma(t129, t460, t623 + t624))),
-                t131_f,
-            ),
+            fma(t23, t285, fma(t88, t284, t282)),
+            fma(-dq5, fma(t23, t327, fma(t88, t326, t325)), t58_f),
         ),
     );
-    let t685 = fma(-t667, t684, t132_f);
-    let t133_f = fma(-0.5, t507, fma(0.5, t506, fma(0.5, t501, 0.5 * t500)));
-    let t134_f = fma(-0.5, t520, fma(0.5, t515, fma(-0.5, t514, t133_f)));
-    let t135_f = fma(t93, t494, fma(t92, t493, fma(t91, t492, t633 + t634)));
-    let t136_f = fma(
-        t139,
-        t494,
-        fma(t138, t493, fma(t137, t492, t633 + t634 + t635 + t636)),
-    );
-    let t137_f = fma(t130, t529, fma(t129, t528, fma(t140, t495, t136_f)));
-    let t138_f = fma(
-        t185,
-        t494,
-        fma(t184, t493, fma(t183, t492, t633 + t634 + t635 + t636)),
-    );
-    let t139_f = fma(t176, t529, fma(t175, t528, fma(t186, t495, t138_f)));
-    let t140_f = fma(
+    let t444 = fma(-t426, t443, t59_f);
+    let t60_f = fma(t88, t360, fma(t94, t350, fma(t92, t349, t359 + t400)));
+    let t61_f = fma(t111, t360, fma(t117, t350, fma(t115, t349, t359 + t400)));
+    let t62_f = fma(
         -dq1,
-        fma(0.5, t521, t134_f),
+        fma(-0.5, t356, fma(-0.5, t353, fma(0.5, t344, 0.5 * t343))),
         fma(
-            -t2,
-            fma(t4, t654 + t655, t3 * t657),
-            fma(-t1, fma(t4, t657, t3 * (t645 + t646)), u[3]),
+            -t1,
+            fma(t3, t413 + t414, t2 * t416),
+            fma(-t0, fma(t3, t416, t2 * (t404 + t405)), u[3]),
         ),
     );
-    let t141_f = fma(
+    let t63_f = fma(
         -dq4,
-        fma(t177, t530, t139_f),
+        fma(t29, t361, t61_f),
         fma(
             -dq3,
-            fma(t131, t530, t137_f),
-            fma(
-                -dq2,
-                fma(t84, t529, fma(t83, t528, fma(t94, t495, t135_f) + t635 + t636)),
-                t140_f,
-            ),
+            fma(t23, t361, t60_f),
+            fma(-dq2, fma(t66, t360, fma(t71, t350, t359 + t400)), t62_f),
         ),
     );
-    let t142_f = fma(
-        -t662,
-        t683,
+    let t64_f = fma(
+        -t421,
+        t442,
         fma(
             -dq6,
-            fma(t177, t383, fma(t176, t382, fma(t175, t381, t627 + t628))),
-            fma(
-                -dq5,
-                fma(t177, t462, fma(t176, t461, fma(t175, t460, t623 + t624))),
-                t141_f,
-            ),
+            fma(t29, t285, fma(t111, t284, t282)),
+            fma(-dq5, fma(t29, t327, fma(t111, t326, t325)), t63_f),
         ),
     );
-    let t686 = fma(-t673, t685, fma(-t668, t684, t142_f));
-    let t143_f = fma(0.5, t434, fma(0.5, t429, fma(0.5, t428, 0.5 * t427)));
-    let t144_f = fma(0.5, t447, fma(-0.5, t446, fma(-0.5, t435, t143_f)));
-    let t145_f = fma(t93, t419, fma(t92, t418, fma(t91, t417, t637 + t638)));
-    let t146_f = fma(
-        t139,
-        t419,
-        fma(t138, t418, fma(t137, t417, t637 + t638 + t639 + t640)),
-    );
-    let t147_f = fma(t130, t464, fma(t129, t463, fma(t140, t420, t146_f)));
-    let t148_f = fma(
-        t185,
-        t419,
-        fma(t184, t418, fma(t183, t417, t637 + t638 + t639 + t640)),
-    );
-    let t149_f = fma(t176, t464, fma(t175, t463, fma(t186, t420, t148_f)));
-    let t150_f = fma(t221, t381, fma(t43, t380, fma(t40, t379, t37 * t378)));
-    let t151_f = fma(
+    let t445 = fma(-t432, t444, fma(-t427, t443, t64_f));
+    let t65_f = fma(-0.5, t321, fma(0.5, t316, fma(0.5, t315, 0.5 * t314)));
+    let t66_f = fma(t94, t311, fma(t93, t310, fma(t92, t309, t328 + t401)));
+    let t67_f = fma(t117, t311, fma(t116, t310, fma(t115, t309, t328 + t401)));
+    let t68_f = fma(t190, t207, fma(t187, t212, fma(t186, t211, t185 * t210)));
+    let t69_f = fma(0.5, t244, fma(0.5, t243, fma(-t189, t208, t68_f)));
+    let t70_f = fma(-0.5, t253, fma(0.5, t252, fma(0.5, t245, t69_f)));
+    let t71_f = fma(0.5, t270, fma(-0.5, t265, fma(0.5, t264, t70_f)));
+    let t72_f = fma(-0.5, t260, fma(t187, t206, fma(-t185, t208, p.m6 * t189)));
+    let t73_f = fma(
         -dq2,
-        fma(t84, t464, fma(t83, t463, fma(t94, t420, t145_f) + t639 + t640)),
+        fma(t66, t329, fma(t71, t311, fma(t70, t310, t328 + t401))),
         fma(
             -dq1,
-            fma(0.5, t453, fma(-0.5, t452, t144_f)),
+            fma(0.5, t322, t65_f),
             fma(
                 -p.g,
                 fma(
-                    p.m5 * p.c5x * t8,
-                    fma(t2, fma(-t4, t6, t3 * t5), t1 * fma(t4, t5, t3 * t6)),
+                    p.m5 * p.c5x * t7,
+                    fma(t1, fma(-t3, t5, t2 * t4), t0 * fma(t3, t4, t2 * t5)),
                     p.m6
                         * fma(
-                            t2,
-                            fma(t4 * t6, fma(t7, t14, t8 * t67), t3 * t5 * t79),
-                            t1 * fma(t4 * t5, t79, t3 * t6 * t79),
+                            t1,
+                            fma(t3 * t5, fma(t7, t54, t6 * t13), t2 * t4 * t403),
+                            t0 * fma(t3 * t4, t403, t2 * t5 * t403),
                         ),
                 ),
                 u[4],
             ),
         ),
     );
-    let t152_f = fma(
+    let t74_f = fma(
         -dq5 * dq6,
         fma(
-            0.5 * t10,
-            fma(-2.0 * t10, t76, t9 * t75),
-            0.5 * t9 * fma(2.0 * t9, t76, t10 * t75),
+            0.5 * t9,
+            fma(-2.0 * t9, t63, t8 * t62),
+            0.5 * t8 * fma(2.0 * t8, t63, t9 * t62),
         ),
-        fma(-dq4, fma(t177, t465, t149_f), fma(-dq3, fma(t131, t465, t147_f), t151_f)),
-    );
-    let t153_f = fma(
-        -t669,
-        t684,
-        fma(-t663, t683, fma(-dq6, fma(t223, t383, fma(t222, t382, t150_f)), t152_f)),
-    );
-    let t687 = fma(-t678, t686, fma(-t674, t685, t153_f));
-    let t154_f = fma(
-        -t665 * t670,
-        t670,
-        fma(-t614 * t664, t664, fma(p.m6, t15 + t16, p.i6xx)),
-    );
-    let t155_f = fma(t93, t337, fma(t92, t336, fma(t91, t335, t641 + t642)));
-    let t156_f = fma(
-        t139,
-        t337,
-        fma(t138, t336, fma(t137, t335, t641 + t642 + t643 + t644)),
-    );
-    let t157_f = fma(t130, t388, fma(t129, t387, fma(t140, t338, t156_f)));
-    let t158_f = fma(
-        t185,
-        t337,
-        fma(t184, t336, fma(t183, t335, t641 + t642 + t643 + t644)),
-    );
-    let t159_f = fma(t176, t388, fma(t175, t387, fma(t186, t338, t158_f)));
-    let t160_f = fma(t233, t336, fma(t232, t335, fma(t231, t334, t230 * t333)));
-    let t161_f = fma(t37, t384, fma(t235, t338, fma(t234, t337, t160_f)));
-    let t162_f = fma(t221, t387, fma(t43, t386, fma(t40, t385, t161_f)));
-    let t163_f = fma(
-        -dq1,
-        t386,
         fma(
-            -t2,
-            fma(t4, fma(p.g * p.m6 * t6 * t8, t68, p.g * p.m6 * t5 * t14), t3 * t658),
+            -dq4,
+            fma(t29, t330, fma(t111, t329, t67_f)),
+            fma(-dq3, fma(t23, t330, fma(t88, t329, t66_f)), t73_f),
+        ),
+    );
+    let t75_f = fma(
+        -t428,
+        t443,
+        fma(
+            -t422,
+            t442,
             fma(
-                -t1,
+                -dq6,
                 fma(
-                    t4,
-                    t658,
-                    t3 * fma(p.g * p.m6 * t6 * t8, t65, p.g * p.m6 * t5 * t66),
+                    t134,
+                    fma(-0.5, t279, fma(0.5, t278, fma(0.5, t261, t72_f))),
+                    fma(t31, t283, t28 * fma(-0.5, t271, t71_f)),
+                ),
+                t74_f,
+            ),
+        ),
+    );
+    let t446 = fma(-t437, t445, fma(-t433, t444, t75_f));
+    let t76_f = fma(
+        -t424 * t429,
+        t429,
+        fma(-t398 * t423, t423, fma(p.m6, t14 + t15, p.i6xx)),
+    );
+    let t77_f = fma(t94, t242, fma(t93, t241, fma(t92, t240, t286 + t402)));
+    let t78_f = fma(t117, t242, fma(t116, t241, fma(t115, t240, t286 + t402)));
+    let t79_f = fma(0.5, t252, fma(0.5, t245, fma(0.5, t244, 0.5 * t243)));
+    let t80_f = fma(0.5, t265, fma(-0.5, t264, fma(-0.5, t253, t79_f)));
+    let t81_f = fma(t141, t240, fma(t140, t239, fma(t139, t238, t138 * t237)));
+    let t82_f = fma(
+        t28,
+        fma(0.5, t271, fma(-0.5, t270, t80_f)),
+        fma(t143, t242, fma(t142, t241, t81_f)),
+    );
+    let t83_f = fma(
+        -dq1,
+        t287,
+        fma(
+            -t1,
+            fma(t3, fma(p.g * p.m6 * t5 * t7, t55, p.g * p.m6 * t4 * t13), t2 * t417),
+            fma(
+                -t0,
+                fma(
+                    t3,
+                    t417,
+                    t2 * fma(p.g * p.m6 * t5 * t7, t52, p.g * p.m6 * t4 * t53),
                 ),
                 u[5],
             ),
         ),
     );
-    let t164_f = fma(
+    let t84_f = fma(
         -dq4,
-        fma(t177, t389, t159_f),
+        fma(t29, t289, fma(t111, t288, t78_f)),
         fma(
             -dq3,
-            fma(t131, t389, t157_f),
+            fma(t23, t289, fma(t88, t288, t77_f)),
+            fma(-dq2, fma(t66, t288, fma(t71, t242, fma(t70, t241, t286 + t402))), t83_f),
+        ),
+    );
+    let t85_f = fma(
+        -t429,
+        t443,
+        fma(
+            -t423,
+            t442,
             fma(
-                -dq2,
-                fma(t84, t388, fma(t83, t387, fma(t94, t338, t155_f) + t643 + t644)),
-                t163_f,
+                -dq5,
+                fma(
+                    t134,
+                    fma(0.5, t279, fma(-0.5, t278, fma(-0.5, t260, 0.5 * t261))),
+                    fma(t31, t287, t82_f),
+                ),
+                t84_f,
             ),
         ),
     );
-    let t165_f = fma(
-        -t670,
-        t684,
-        fma(-t664, t683, fma(-dq5, fma(t223, t389, fma(t222, t388, t162_f)), t164_f)),
-    );
-    let t688 = (1.0
+    let t447 = (1.0
         / fma(
-            -t680 * t682,
-            t682,
-            fma(-t676 * t679, t679, fma(-t671 * t675, t675, t154_f)),
-        )) * fma(-t682, t687, fma(-t679, t686, fma(-t675, t685, t165_f)));
-    let t689 = fma(-t682, t688, t681 * t687);
-    let t690 = fma(-t679, t688, fma(-t678, t689, t677 * t686));
-    let t691 = fma(-t675, t688, fma(-t674, t689, fma(-t673, t690, t672 * t685)));
-    let t166_f = fma(-t669, t689, fma(-t668, t690, fma(-t667, t691, t666 * t684)));
-    let t692 = fma(-t670, t688, t166_f);
-    let t167_f = fma(-t662, t690, fma(-t661, t691, fma(-t660, t692, t659 * t683)));
+            -t439 * t441,
+            t441,
+            fma(-t435 * t438, t438, fma(-t430 * t434, t434, t76_f)),
+        )) * fma(-t441, t446, fma(-t438, t445, fma(-t434, t444, t85_f)));
+    let t448 = fma(-t441, t447, t440 * t446);
+    let t449 = fma(-t438, t447, fma(-t437, t448, t436 * t445));
+    let t450 = fma(-t434, t447, fma(-t433, t448, fma(-t432, t449, t431 * t444)));
+    let t86_f = fma(-t428, t448, fma(-t427, t449, fma(-t426, t450, t425 * t443)));
+    let t451 = fma(-t429, t447, t86_f);
+    let t87_f = fma(-t421, t449, fma(-t420, t450, fma(-t419, t451, t418 * t442)));
     [
         dq1,
         dq2,
@@ -5730,19 +3965,18 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         dq4,
         dq5,
         dq6,
-        fma(-t664, t688, fma(-t663, t689, t167_f)),
-        t692,
-        t691,
-        t690,
-        t689,
-        t688,
+        fma(-t423, t447, fma(-t422, t448, t87_f)),
+        t451,
+        t450,
+        t449,
+        t448,
+        t447,
     ]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
 ///
 /// `s` and the result are packed: the 12 × 12 S as its row-major upper triangle, 78 entries: S1_1, S1_2, …, S1_12, S2_2, …, S12_12.
 pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RICCATI] {
-    let q1 = x[0];
     let q2 = x[1];
     let q3 = x[2];
     let q4 = x[3];
@@ -5832,1869 +4066,1493 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let s11_11 = s[75];
     let s11_12 = s[76];
     let s12_12 = s[77];
-    let t0 = q1.sin();
-    let t1 = q2.cos();
-    let t2 = q2.sin();
-    let t3 = q3.cos();
-    let t4 = q3.sin();
-    let t5 = q4.cos();
-    let t6 = q4.sin();
-    let t7 = q5.cos();
-    let t8 = q5.sin();
-    let t9 = q6.cos();
-    let t10 = q6.sin();
-    let t11 = p.c6z * p.c6z;
-    let t12 = p.c6y * p.c6y;
-    let t13 = q1.cos();
-    let t14 = -t0;
-    let t15 = t0;
-    let t16 = t1 * t13;
-    let t17 = t2 * t13;
-    let t18 = t1 * t15;
-    let t19 = t2 * t15;
-    let t20 = -t2;
-    let t21 = t1;
-    let t22 = p.o1z + p.o2z;
-    let t23 = fma(-t4, t17, t3 * t16);
-    let t24 = fma(t3, t17, t4 * t16);
-    let t25 = p.o3x * t16;
-    let t26 = fma(-t4, t19, t3 * t18);
-    let t27 = fma(t3, t19, t4 * t18);
-    let t28 = p.o3x * t18;
-    let t29 = fma(-t4, t21, t3 * t20);
-    let t30 = fma(t3, t21, t4 * t20);
-    let t31 = fma(p.o3x, t20, t22);
-    let t32 = fma(-t6, t24, t5 * t23);
-    let t33 = fma(t5, t24, t6 * t23);
-    let t34 = fma(p.o4z, t24, fma(p.o4x, t23, t25));
-    let t35 = fma(-t6, t27, t5 * t26);
-    let t36 = fma(t5, t27, t6 * t26);
-    let t37 = fma(p.o4z, t27, fma(p.o4x, t26, t28));
-    let t38 = fma(-t6, t30, t5 * t29);
-    let t39 = fma(t5, t30, t6 * t29);
-    let t40 = fma(p.o4z, t30, fma(p.o4x, t29, t31));
-    let t41 = fma(t8, t14, t7 * t32);
-    let t42 = fma(-t8, t32, t7 * t14);
-    let t43 = fma(p.o5x, t32, t34);
-    let t44 = fma(t8, t13, t7 * t35);
-    let t45 = fma(-t8, t35, t7 * t13);
-    let t46 = fma(p.o5x, t35, t37);
-    let t47 = t7 * t38;
-    let t48 = -t8 * t38;
-    let t49 = fma(p.o5x, t38, t40);
-    let t50 = fma(t10, t33, t9 * t42);
-    let t51 = fma(-t10, t42, t9 * t33);
-    let t52 = fma(p.o6x, t41, t43);
-    let t53 = fma(t10, t36, t9 * t45);
-    let t54 = fma(-t10, t45, t9 * t36);
-    let t55 = fma(p.o6x, t44, t46);
-    let t56 = fma(t10, t39, t9 * t48);
-    let t57 = fma(-t10, t48, t9 * t39);
-    let t58 = fma(p.o6x, t47, t49);
-    let t59 = fma(p.m6, t11 - t12, p.i6yy - p.i6zz);
-    let t60 = fma(-p.m6 * p.c6y, p.c6z, p.i6yz);
-    let t61 = fma(
-        0.5 * t10,
-        fma(-2.0 * t10, t60, t9 * t59),
-        0.5 * t9 * fma(2.0 * t9, t60, t10 * t59),
+    let t0 = q2.sin();
+    let t1 = q3.cos();
+    let t2 = q3.sin();
+    let t3 = q4.cos();
+    let t4 = q4.sin();
+    let t5 = q5.cos();
+    let t6 = q5.sin();
+    let t7 = q6.cos();
+    let t8 = q6.sin();
+    let t9 = p.c6z * p.c6z;
+    let t10 = p.c6y * p.c6y;
+    let t11 = q2.cos();
+    let t12 = t0;
+    let t13 = -t0;
+    let t14 = t1 * t11;
+    let t15 = t2 * t11;
+    let t16 = fma(-t2, t12, t14);
+    let t17 = fma(t1, t12, t15);
+    let t18 = p.o3x * t11;
+    let t19 = fma(t1, t13, -t15);
+    let t20 = fma(t2, t13, t14);
+    let t21 = fma(p.o3x, t13, p.o2z);
+    let t22 = fma(-t4, t17, t3 * t16);
+    let t23 = fma(t3, t17, t4 * t16);
+    let t24 = fma(p.o4z, t17, fma(p.o4x, t16, t18));
+    let t25 = fma(-t4, t20, t3 * t19);
+    let t26 = fma(t3, t20, t4 * t19);
+    let t27 = fma(p.o4z, t20, fma(p.o4x, t19, t21));
+    let t28 = t5 * t22;
+    let t29 = -t6 * t22;
+    let t30 = fma(p.o5x, t22, t24);
+    let t31 = t6;
+    let t32 = t5;
+    let t33 = t5 * t25;
+    let t34 = -t6 * t25;
+    let t35 = fma(p.o5x, t25, t27);
+    let t36 = fma(t8, t23, t7 * t29);
+    let t37 = fma(-t8, t29, t7 * t23);
+    let t38 = fma(p.o6x, t28, t30);
+    let t39 = t7 * t32;
+    let t40 = -t8 * t32;
+    let t41 = p.o6x * t31;
+    let t42 = fma(t8, t26, t7 * t34);
+    let t43 = fma(-t8, t34, t7 * t26);
+    let t44 = fma(p.o6x, t33, t35);
+    let t45 = fma(p.m6, t9 - t10, p.i6yy - p.i6zz);
+    let t46 = fma(-p.m6 * p.c6y, p.c6z, p.i6yz);
+    let t47 = fma(
+        0.5 * t8,
+        fma(-2.0 * t8, t46, t7 * t45),
+        0.5 * t7 * fma(2.0 * t7, t46, t8 * t45),
     );
-    let t62 = fma(p.c1y, t14, p.c1x * t13);
-    let t63 = fma(p.c1y, t13, p.c1x * t15);
-    let t64 = p.o1z + p.c1z;
-    let t65 = -t13 * t22;
-    let t66 = t14 * t22;
-    let t67 = dq2 * t14;
-    let t68 = dq2 * t13;
-    let t69 = dq2 * t65;
-    let t70 = dq2 * t66;
-    let t71 = -dq1 * t13;
-    let t72 = dq1 * t14;
-    let t73 = fma(-t14, t68, t13 * t67);
-    let t74 = -dq1 * t66;
-    let t75 = dq1 * t65;
-    let t76 = fma(-t14, t70, fma(t13, t69, fma(-t65, t68, t66 * t67)));
-    let t77 = fma(p.c2z, t17, fma(p.c2y, t14, p.c2x * t16));
-    let t78 = fma(p.c2z, t19, fma(p.c2y, t13, p.c2x * t18));
-    let t79 = fma(p.c2z, t21, fma(p.c2x, t20, t22));
-    let t80 = fma(p.i2xz, t17, fma(p.i2xy, t14, p.i2xx * t16));
-    let t81 = fma(p.i2yz, t17, fma(p.i2yy, t14, p.i2xy * t16));
-    let t82 = fma(p.i2zz, t17, fma(p.i2yz, t14, p.i2xz * t16));
-    let t83 = fma(p.i2xz, t19, fma(p.i2xy, t13, p.i2xx * t18));
-    let t84 = fma(p.i2zz, t19, fma(p.i2yz, t13, p.i2xz * t18));
-    let t85 = fma(t17, t82, fma(t14, t81, t16 * t80));
-    let t86 = fma(t19, t82, fma(t13, t81, t18 * t80));
-    let t87 = fma(t21, t82, t20 * t80);
-    let t88 = fma(
-        t19,
-        t84,
-        fma(t13, fma(p.i2yz, t19, fma(p.i2yy, t13, p.i2xy * t18)), t18 * t83),
+    let t48 = -p.o2z;
+    let t49 = dq2 * t48;
+    let t50 = t49;
+    let t51 = -dq1;
+    let t52 = dq1 * t48;
+    let t53 = t50 - t49;
+    let t54 = fma(p.c2z, t12, p.c2x * t11);
+    let t55 = fma(p.c2z, t11, fma(p.c2x, t13, p.o2z));
+    let t56 = p.i2xz * t11;
+    let t57 = fma(p.i2yz, t12, p.i2xy * t11);
+    let t58 = fma(t11, fma(p.i2zz, t12, t56), t13 * fma(p.i2xz, t12, p.i2xx * t11));
+    let t59 = p.m2 * t54;
+    let t60 = p.m2 * p.c2y;
+    let t61 = p.m2 * t55;
+    let t62 = p.m2 * fma(t55, t55, fma(t54, t54, p.c2y * p.c2y));
+    let t63 = fma(-p.c2y, t59, t57);
+    let t64 = fma(-t55, t59, t58);
+    let t65 = dq1 * t54;
+    let t66 = -dq2 * t54;
+    let t67 = p.m2 * t65;
+    let t68 = p.m2 * t66;
+    let t69 = p.m2
+        * fma(t55, t66, fma(p.c2y, t65, t54 * fma(-dq1, p.c2y, fma(dq2, t55, t50))));
+    let t70 = -t21;
+    let t71 = dq2 + dq3;
+    let t72 = fma(dq3, t70, t50);
+    let t73 = dq3 * t18;
+    let t74 = fma(t18, t71, -t73);
+    let t75 = dq1 * t70;
+    let t76 = fma(-t70, t71, t72);
+    let t77 = fma(p.c3z, t17, fma(p.c3x, t16, t18));
+    let t78 = fma(p.c3z, t20, fma(p.c3x, t19, t21));
+    let t79 = fma(p.i3yz, t17, p.i3xy * t16);
+    let t80 = fma(
+        t20,
+        fma(p.i3zz, t17, p.i3xz * t16),
+        t19 * fma(p.i3xz, t17, p.i3xx * t16),
     );
-    let t89 = fma(t21, t84, t20 * t83);
-    let t90 = fma(
-        t21,
-        fma(p.i2zz, t21, p.i2xz * t20),
-        t20 * fma(p.i2xz, t21, p.i2xx * t20),
+    let t81 = p.m3 * t77;
+    let t82 = p.m3 * p.c3y;
+    let t83 = p.m3 * t78;
+    let t84 = p.m3 * fma(t78, t78, fma(t77, t77, p.c3y * p.c3y));
+    let t85 = fma(-p.c3y, t81, t79);
+    let t86 = fma(-t78, t81, t80);
+    let t87 = fma(-dq1, p.c3y, fma(t71, t78, t72));
+    let t88 = dq1 * t77;
+    let t89 = fma(-t71, t77, t73);
+    let t90 = p.m3 * t88;
+    let t91 = p.m3 * t89;
+    let t92 = p.m3 * fma(t78, t89, fma(p.c3y, t88, t77 * t87));
+    let t93 = -t27;
+    let t94 = dq4 + t71;
+    let t95 = fma(dq4, t93, t72);
+    let t96 = fma(dq4, t24, t73);
+    let t97 = fma(t24, t94, -t96);
+    let t98 = dq1 * t93;
+    let t99 = fma(-t93, t94, t95);
+    let t100 = fma(p.c4z, t23, fma(p.c4x, t22, t24));
+    let t101 = fma(p.c4z, t26, fma(p.c4x, t25, t27));
+    let t102 = fma(p.i4yz, t23, p.i4xy * t22);
+    let t103 = fma(
+        t26,
+        fma(p.i4zz, t23, p.i4xz * t22),
+        t25 * fma(p.i4xz, t23, p.i4xx * t22),
     );
-    let t91 = p.m2 * t77;
-    let t92 = p.m2 * t78;
-    let t93 = p.m2 * t79;
-    let t94 = p.m2 * fma(t79, t79, fma(t78, t78, t77 * t77));
-    let t95 = fma(-t77, t91, t85) + t94;
-    let t96 = fma(-t78, t91, t86);
-    let t97 = fma(-t79, t91, t87);
-    let t98 = fma(-t78, t92, t88 + t94);
-    let t99 = fma(-t79, t92, t89);
-    let t100 = fma(-t79, t93, t90 + t94);
-    let t101 = fma(-dq1, t78, fma(t68, t79, t69));
-    let t102 = fma(-t67, t79, fma(dq1, t77, t70));
-    let t103 = fma(-t68, t77, t67 * t78);
-    let t104 = t68 * t87;
-    let t105 = dq1 * t86;
-    let t106 = t67 * t89;
-    let t107 = p.m2 * t101;
-    let t108 = p.m2 * t102;
-    let t109 = p.m2 * t103;
-    let t110 = p.m2 * fma(t79, t103, fma(t78, t102, t77 * t101));
-    let t111 = -t13 * t31;
-    let t112 = t14 * t31;
-    let t113 = fma(-t14, t28, t13 * t25);
-    let t114 = fma(dq3, t14, t67);
-    let t115 = fma(dq3, t13, t68);
-    let t116 = fma(dq3, t111, t69);
-    let t117 = fma(dq3, t112, t70);
-    let t118 = dq3 * t113;
-    let t119 = fma(-t14, t115, t13 * t114);
-    let t120 = fma(-t13, t118, fma(-dq1, t112, t113 * t115));
-    let t121 = fma(t14, t118, fma(-t113, t114, dq1 * t111));
-    let t122 = fma(-t14, t117, fma(t13, t116, fma(-t111, t115, t112 * t114)));
-    let t123 = fma(p.c3z, t24, fma(p.c3y, t14, fma(p.c3x, t23, t25)));
-    let t124 = fma(p.c3z, t27, fma(p.c3y, t13, fma(p.c3x, t26, t28)));
-    let t125 = fma(p.c3z, t30, fma(p.c3x, t29, t31));
-    let t126 = fma(p.i3xz, t24, fma(p.i3xy, t14, p.i3xx * t23));
-    let t127 = fma(p.i3yz, t24, fma(p.i3yy, t14, p.i3xy * t23));
-    let t128 = fma(p.i3zz, t24, fma(p.i3yz, t14, p.i3xz * t23));
-    let t129 = fma(p.i3xz, t27, fma(p.i3xy, t13, p.i3xx * t26));
-    let t130 = fma(p.i3zz, t27, fma(p.i3yz, t13, p.i3xz * t26));
-    let t131 = fma(t24, t128, fma(t14, t127, t23 * t126));
-    let t132 = fma(t27, t128, fma(t13, t127, t26 * t126));
-    let t133 = fma(t30, t128, t29 * t126);
-    let t134 = fma(
-        t27,
-        t130,
-        fma(t13, fma(p.i3yz, t27, fma(p.i3yy, t13, p.i3xy * t26)), t26 * t129),
-    );
-    let t135 = fma(t30, t130, t29 * t129);
-    let t136 = fma(
-        t30,
-        fma(p.i3zz, t30, p.i3xz * t29),
-        t29 * fma(p.i3xz, t30, p.i3xx * t29),
-    );
-    let t137 = p.m3 * t123;
-    let t138 = p.m3 * t124;
-    let t139 = p.m3 * t125;
-    let t140 = p.m3 * fma(t125, t125, fma(t124, t124, t123 * t123));
-    let t141 = fma(-t123, t137, t131) + t140;
-    let t142 = fma(-t124, t137, t132);
-    let t143 = fma(-t125, t137, t133);
-    let t144 = fma(-t124, t138, t134 + t140);
-    let t145 = fma(-t125, t138, t135);
-    let t146 = fma(-t125, t139, t136 + t140);
-    let t147 = fma(-dq1, t124, fma(t115, t125, t116));
-    let t148 = fma(-t114, t125, fma(dq1, t123, t117));
-    let t149 = fma(-t115, t123, fma(t114, t124, t118));
-    let t150 = t115 * t133;
-    let t151 = dq1 * t132;
-    let t152 = t114 * t135;
-    let t153 = p.m3 * t147;
-    let t154 = p.m3 * t148;
-    let t155 = p.m3 * t149;
-    let t156 = p.m3 * fma(t125, t149, fma(t124, t148, t123 * t147));
-    let t157 = -t13 * t40;
-    let t158 = t14 * t40;
-    let t159 = fma(-t14, t37, t13 * t34);
-    let t160 = fma(dq4, t14, t114);
-    let t161 = fma(dq4, t13, t115);
-    let t162 = fma(dq4, t157, t116);
-    let t163 = fma(dq4, t158, t117);
-    let t164 = fma(dq4, t159, t118);
-    let t165 = fma(-t14, t161, t13 * t160);
-    let t166 = fma(-t13, t164, fma(-dq1, t158, t159 * t161));
-    let t167 = fma(t14, t164, fma(-t159, t160, dq1 * t157));
-    let t168 = fma(-t14, t163, fma(t13, t162, fma(-t157, t161, t158 * t160)));
-    let t169 = fma(p.c4z, t33, fma(p.c4y, t14, fma(p.c4x, t32, t34)));
-    let t170 = fma(p.c4z, t36, fma(p.c4y, t13, fma(p.c4x, t35, t37)));
-    let t171 = fma(p.c4z, t39, fma(p.c4x, t38, t40));
-    let t172 = fma(p.i4xz, t33, fma(p.i4xy, t14, p.i4xx * t32));
-    let t173 = fma(p.i4yz, t33, fma(p.i4yy, t14, p.i4xy * t32));
-    let t174 = fma(p.i4zz, t33, fma(p.i4yz, t14, p.i4xz * t32));
-    let t175 = fma(p.i4xz, t36, fma(p.i4xy, t13, p.i4xx * t35));
-    let t176 = fma(p.i4zz, t36, fma(p.i4yz, t13, p.i4xz * t35));
-    let t177 = fma(t33, t174, fma(t14, t173, t32 * t172));
-    let t178 = fma(t36, t174, fma(t13, t173, t35 * t172));
-    let t179 = fma(t39, t174, t38 * t172);
-    let t180 = fma(
-        t36,
-        t176,
-        fma(t13, fma(p.i4yz, t36, fma(p.i4yy, t13, p.i4xy * t35)), t35 * t175),
-    );
-    let t181 = fma(t39, t176, t38 * t175);
-    let t182 = fma(
-        t39,
-        fma(p.i4zz, t39, p.i4xz * t38),
-        t38 * fma(p.i4xz, t39, p.i4xx * t38),
-    );
-    let t183 = p.m4 * t169;
-    let t184 = p.m4 * t170;
-    let t185 = p.m4 * t171;
-    let t186 = p.m4 * fma(t171, t171, fma(t170, t170, t169 * t169));
-    let t187 = fma(-t169, t183, t177) + t186;
-    let t188 = fma(-t170, t183, t178);
-    let t189 = fma(-t171, t183, t179);
-    let t190 = fma(-t170, t184, t180 + t186);
-    let t191 = fma(-t171, t184, t181);
-    let t192 = fma(-t171, t185, t182 + t186);
-    let t193 = fma(-dq1, t170, fma(t161, t171, t162));
-    let t194 = fma(-t160, t171, fma(dq1, t169, t163));
-    let t195 = fma(-t161, t169, fma(t160, t170, t164));
-    let t196 = t161 * t179;
-    let t197 = dq1 * t178;
-    let t198 = t160 * t181;
-    let t199 = p.m4 * t193;
-    let t200 = p.m4 * t194;
-    let t201 = p.m4 * t195;
-    let t202 = p.m4 * fma(t171, t195, fma(t170, t194, t169 * t193));
-    let t203 = fma(-t36, t49, t39 * t46);
-    let t204 = fma(-t39, t43, t33 * t49);
-    let t205 = fma(-t33, t46, t36 * t43);
-    let t206 = fma(dq5, t33, t160);
-    let t207 = fma(dq5, t36, t161);
-    let t208 = fma(dq5, t39, dq1);
-    let t209 = fma(dq5, t203, t162);
-    let t210 = fma(dq5, t204, t163);
-    let t211 = fma(dq5, t205, t164);
-    let t212 = fma(-t36, t208, t39 * t207);
-    let t213 = fma(-t39, t206, t33 * t208);
-    let t214 = fma(-t33, t207, t36 * t206);
-    let t215 = fma(-t36, t211, fma(t39, t210, fma(-t204, t208, t205 * t207)));
-    let t216 = fma(-t39, t209, fma(t33, t211, fma(-t205, t206, t203 * t208)));
-    let t217 = fma(-t33, t210, fma(t36, t209, fma(-t203, t207, t204 * t206)));
-    let t218 = fma(p.c5z, t33, fma(p.c5x, t41, t43));
-    let t219 = fma(p.c5z, t36, fma(p.c5x, t44, t46));
-    let t220 = fma(p.c5z, t39, fma(p.c5x, t47, t49));
-    let t221 = fma(p.i5xz, t33, fma(p.i5xy, t42, p.i5xx * t41));
-    let t222 = fma(p.i5yz, t33, fma(p.i5yy, t42, p.i5xy * t41));
-    let t223 = fma(p.i5zz, t33, fma(p.i5yz, t42, p.i5xz * t41));
-    let t224 = fma(p.i5xz, t36, fma(p.i5xy, t45, p.i5xx * t44));
-    let t225 = fma(p.i5yz, t36, fma(p.i5yy, t45, p.i5xy * t44));
-    let t226 = fma(p.i5zz, t36, fma(p.i5yz, t45, p.i5xz * t44));
-    let t227 = fma(t33, t223, fma(t42, t222, t41 * t221));
-    let t228 = fma(t36, t223, fma(t45, t222, t44 * t221));
-    let t229 = fma(t39, t223, fma(t48, t222, t47 * t221));
-    let t230 = fma(t36, t226, fma(t45, t225, t44 * t224));
-    let t231 = fma(t39, t226, fma(t48, t225, t47 * t224));
-    let t232 = fma(
-        t39,
-        fma(p.i5zz, t39, fma(p.i5yz, t48, p.i5xz * t47)),
+    let t104 = p.m4 * t100;
+    let t105 = p.m4 * p.c4y;
+    let t106 = p.m4 * t101;
+    let t107 = p.m4 * fma(t101, t101, fma(t100, t100, p.c4y * p.c4y));
+    let t108 = fma(-p.c4y, t104, t102);
+    let t109 = fma(-t101, t104, t103);
+    let t110 = fma(-dq1, p.c4y, fma(t94, t101, t95));
+    let t111 = dq1 * t100;
+    let t112 = fma(-t94, t100, t96);
+    let t113 = p.m4 * t111;
+    let t114 = p.m4 * t112;
+    let t115 = p.m4 * fma(t101, t112, fma(p.c4y, t111, t100 * t110));
+    let t116 = fma(-t26, t30, t23 * t35);
+    let t117 = dq5 * t23;
+    let t118 = fma(dq5, t26, dq1);
+    let t119 = dq5 * t116;
+    let t120 = t26 * t94;
+    let t121 = fma(-t26, t117, t23 * t118);
+    let t122 = -t23 * t94;
+    let t123 = fma(-t116, t118, t26 * t119);
+    let t124 = fma(-t26, t95, t23 * t96);
+    let t125 = fma(-t23, t119, t116 * t117);
+    let t126 = fma(p.c5z, t23, fma(p.c5x, t28, t30));
+    let t127 = p.c5x * t31;
+    let t128 = fma(p.c5z, t26, fma(p.c5x, t33, t35));
+    let t129 = fma(p.i5xz, t23, fma(p.i5xy, t29, p.i5xx * t28));
+    let t130 = fma(p.i5yz, t23, fma(p.i5yy, t29, p.i5xy * t28));
+    let t131 = fma(p.i5zz, t23, fma(p.i5yz, t29, p.i5xz * t28));
+    let t132 = fma(p.i5xy, t32, p.i5xx * t31);
+    let t133 = fma(p.i5yy, t32, p.i5xy * t31);
+    let t134 = fma(t23, t131, fma(t29, t130, t28 * t129));
+    let t135 = fma(t32, t130, t31 * t129);
+    let t136 = fma(t26, t131, fma(t34, t130, t33 * t129));
+    let t137 = fma(t32, t133, t31 * t132);
+    let t138 = fma(t26, fma(p.i5yz, t32, p.i5xz * t31), fma(t34, t133, t33 * t132));
+    let t139 = fma(
+        t26,
+        fma(p.i5zz, t26, fma(p.i5yz, t34, p.i5xz * t33)),
         fma(
-            t48,
-            fma(p.i5yz, t39, fma(p.i5yy, t48, p.i5xy * t47)),
-            t47 * fma(p.i5xz, t39, fma(p.i5xy, t48, p.i5xx * t47)),
+            t34,
+            fma(p.i5yz, t26, fma(p.i5yy, t34, p.i5xy * t33)),
+            t33 * fma(p.i5xz, t26, fma(p.i5xy, t34, p.i5xx * t33)),
         ),
     );
-    let t233 = p.m5 * t218;
-    let t234 = p.m5 * t219;
-    let t235 = p.m5 * t220;
-    let t236 = p.m5 * fma(t220, t220, fma(t219, t219, t218 * t218));
-    let t237 = fma(-t218, t233, t227) + t236;
-    let t238 = fma(-t219, t233, t228);
-    let t239 = fma(-t220, t233, t229);
-    let t240 = fma(-t219, t234, t230 + t236);
-    let t241 = fma(-t220, t234, t231);
-    let t242 = fma(-t220, t235, t232 + t236);
-    let t243 = fma(-t208, t219, fma(t207, t220, t209));
-    let t244 = fma(-t206, t220, fma(t208, t218, t210));
-    let t245 = fma(-t207, t218, fma(t206, t219, t211));
-    let t246 = t207 * t229;
-    let t247 = t208 * t228;
-    let t248 = t206 * t231;
-    let t249 = p.m5 * t243;
-    let t250 = p.m5 * t244;
-    let t251 = p.m5 * t245;
-    let t252 = p.m5 * fma(t220, t245, fma(t219, t244, t218 * t243));
-    let t253 = fma(-t44, t58, t47 * t55);
-    let t254 = fma(-t47, t52, t41 * t58);
-    let t255 = fma(-t41, t55, t44 * t52);
-    let t256 = fma(dq6, t41, t206);
-    let t257 = fma(dq6, t44, t207);
-    let t258 = fma(dq6, t47, t208);
-    let t259 = fma(dq6, t253, t209);
-    let t260 = fma(dq6, t254, t210);
-    let t261 = fma(dq6, t255, t211);
-    let t262 = fma(-t44, t258, t47 * t257);
-    let t263 = fma(-t47, t256, t41 * t258);
-    let t264 = fma(-t41, t257, t44 * t256);
-    let t265 = fma(-t44, t261, fma(t47, t260, fma(-t254, t258, t255 * t257)));
-    let t266 = fma(-t47, t259, fma(t41, t261, fma(-t255, t256, t253 * t258)));
-    let t267 = fma(-t41, t260, fma(t44, t259, fma(-t253, t257, t254 * t256)));
-    let t268 = fma(p.c6z, t51, fma(p.c6y, t50, fma(p.c6x, t41, t52)));
-    let t269 = fma(p.c6z, t54, fma(p.c6y, t53, fma(p.c6x, t44, t55)));
-    let t270 = fma(p.c6z, t57, fma(p.c6y, t56, fma(p.c6x, t47, t58)));
-    let t271 = fma(p.i6xz, t51, fma(p.i6xy, t50, p.i6xx * t41));
-    let t272 = fma(p.i6yz, t51, fma(p.i6yy, t50, p.i6xy * t41));
-    let t273 = fma(p.i6zz, t51, fma(p.i6yz, t50, p.i6xz * t41));
-    let t274 = fma(p.i6xz, t54, fma(p.i6xy, t53, p.i6xx * t44));
-    let t275 = fma(p.i6yz, t54, fma(p.i6yy, t53, p.i6xy * t44));
-    let t276 = fma(p.i6zz, t54, fma(p.i6yz, t53, p.i6xz * t44));
-    let t277 = fma(t51, t273, fma(t50, t272, t41 * t271));
-    let t278 = fma(t54, t273, fma(t53, t272, t44 * t271));
-    let t279 = fma(t57, t273, fma(t56, t272, t47 * t271));
-    let t280 = fma(t54, t276, fma(t53, t275, t44 * t274));
-    let t281 = fma(t57, t276, fma(t56, t275, t47 * t274));
-    let t282 = fma(
-        t57,
-        fma(p.i6zz, t57, fma(p.i6yz, t56, p.i6xz * t47)),
+    let t140 = p.m5 * t126;
+    let t141 = p.m5 * t127;
+    let t142 = p.m5 * t128;
+    let t143 = p.m5 * fma(t128, t128, fma(t127, t127, t126 * t126));
+    let t144 = fma(-t126, t140, t134) + t143;
+    let t145 = fma(-t127, t140, t135);
+    let t146 = fma(-t128, t140, t136);
+    let t147 = fma(-t127, t141, t137 + t143);
+    let t148 = fma(-t128, t141, t138);
+    let t149 = fma(-t128, t142, t139 + t143);
+    let t150 = fma(-t118, t127, fma(t94, t128, t95));
+    let t151 = fma(-t117, t128, fma(t118, t126, t119));
+    let t152 = fma(-t94, t126, fma(t117, t127, t96));
+    let t153 = t117 * t138;
+    let t154 = p.m5 * t150;
+    let t155 = p.m5 * t151;
+    let t156 = p.m5 * t152;
+    let t157 = p.m5 * fma(t128, t152, fma(t127, t151, t126 * t150));
+    let t158 = fma(-t31, t44, t33 * t41);
+    let t159 = fma(-t33, t38, t28 * t44);
+    let t160 = fma(-t28, t41, t31 * t38);
+    let t161 = fma(dq6, t28, t117);
+    let t162 = fma(dq6, t31, t94);
+    let t163 = fma(dq6, t33, t118);
+    let t164 = fma(dq6, t158, t95);
+    let t165 = fma(dq6, t159, t119);
+    let t166 = fma(dq6, t160, t96);
+    let t167 = fma(-t31, t163, t33 * t162);
+    let t168 = fma(-t33, t161, t28 * t163);
+    let t169 = fma(-t28, t162, t31 * t161);
+    let t170 = fma(-t31, t166, fma(t33, t165, fma(-t159, t163, t160 * t162)));
+    let t171 = fma(-t33, t164, fma(t28, t166, fma(-t160, t161, t158 * t163)));
+    let t172 = fma(-t28, t165, fma(t31, t164, fma(-t158, t162, t159 * t161)));
+    let t173 = fma(p.c6z, t37, fma(p.c6y, t36, fma(p.c6x, t28, t38)));
+    let t174 = fma(p.c6z, t40, fma(p.c6y, t39, fma(p.c6x, t31, t41)));
+    let t175 = fma(p.c6z, t43, fma(p.c6y, t42, fma(p.c6x, t33, t44)));
+    let t176 = fma(p.i6xz, t37, fma(p.i6xy, t36, p.i6xx * t28));
+    let t177 = fma(p.i6yz, t37, fma(p.i6yy, t36, p.i6xy * t28));
+    let t178 = fma(p.i6zz, t37, fma(p.i6yz, t36, p.i6xz * t28));
+    let t179 = fma(p.i6xz, t40, fma(p.i6xy, t39, p.i6xx * t31));
+    let t180 = fma(p.i6yz, t40, fma(p.i6yy, t39, p.i6xy * t31));
+    let t181 = fma(p.i6zz, t40, fma(p.i6yz, t39, p.i6xz * t31));
+    let t182 = fma(t37, t178, fma(t36, t177, t28 * t176));
+    let t183 = fma(t40, t178, fma(t39, t177, t31 * t176));
+    let t184 = fma(t43, t178, fma(t42, t177, t33 * t176));
+    let t185 = fma(t40, t181, fma(t39, t180, t31 * t179));
+    let t186 = fma(t43, t181, fma(t42, t180, t33 * t179));
+    let t187 = fma(
+        t43,
+        fma(p.i6zz, t43, fma(p.i6yz, t42, p.i6xz * t33)),
         fma(
-            t56,
-            fma(p.i6yz, t57, fma(p.i6yy, t56, p.i6xy * t47)),
-            t47 * fma(p.i6xz, t57, fma(p.i6xy, t56, p.i6xx * t47)),
+            t42,
+            fma(p.i6yz, t43, fma(p.i6yy, t42, p.i6xy * t33)),
+            t33 * fma(p.i6xz, t43, fma(p.i6xy, t42, p.i6xx * t33)),
         ),
     );
-    let t283 = p.m6 * t268;
-    let t284 = p.m6 * t269;
-    let t285 = p.m6 * t270;
-    let t286 = p.m6 * fma(t270, t270, fma(t269, t269, t268 * t268));
-    let t287 = fma(-t268, t283, t277) + t286;
-    let t288 = fma(-t269, t283, t278);
-    let t289 = fma(-t270, t283, t279);
-    let t290 = fma(-t269, t284, t280 + t286);
-    let t291 = fma(-t270, t284, t281);
-    let t292 = fma(-t270, t285, t282 + t286);
-    let t293 = fma(-t258, t269, fma(t257, t270, t259));
-    let t294 = fma(-t256, t270, fma(t258, t268, t260));
-    let t295 = fma(-t257, t268, fma(t256, t269, t261));
-    let t296 = t257 * t279;
-    let t297 = t258 * t278;
-    let t298 = t256 * t281;
-    let t299 = p.m6 * t293;
-    let t300 = p.m6 * t294;
-    let t301 = p.m6 * t295;
-    let t302 = p.m6 * fma(t270, t295, fma(t269, t294, t268 * t293));
-    let t303 = fma(-2.0 * t268, t299, fma(2.0, t302, fma(-2.0, t297, 2.0 * t296)));
-    let t0_f = fma(-t258, t280, fma(t257, t281, fma(-t256, t279, t258 * t277)));
-    let t304 = fma(-t268, t300, fma(-t269, t299, t0_f));
-    let t1_f = fma(-t258, t281, fma(t257, t282, fma(-t257, t277, t256 * t278)));
-    let t305 = fma(-t268, t301, fma(-t270, t299, t1_f));
-    let t306 = fma(-2.0 * t269, t300, fma(2.0, t302, fma(-2.0, t298, 2.0 * t297)));
-    let t2_f = fma(-t256, t282, fma(t258, t279, fma(-t257, t278, t256 * t280)));
-    let t307 = fma(-t269, t301, fma(-t270, t300, t2_f));
-    let t308 = fma(-2.0 * t270, t301, fma(2.0, t302, fma(-2.0, t296, 2.0 * t298)));
-    let t3_f = fma(t261, t284, fma(t258, t289, fma(t257, t288, t256 * t287)));
-    let t309 = fma(-t260, t285, t3_f);
-    let t4_f = fma(t259, t285, fma(t258, t291, fma(t257, t290, t256 * t288)));
-    let t310 = fma(-t261, t283, t4_f);
-    let t5_f = fma(t260, t283, fma(t258, t292, fma(t257, t291, t256 * t289)));
-    let t311 = fma(-t259, t284, t5_f);
-    let t312 = fma(t257, t285, fma(-t258, t284, p.m6 * t259));
-    let t313 = fma(t258, t283, fma(-t256, t285, p.m6 * t260));
-    let t314 = fma(t256, t284, fma(-t257, t283, p.m6 * t261));
-    let t6_f = fma(t255, t284, fma(t47, t289, fma(t44, t288, t41 * t287)));
-    let t315 = fma(-t254, t285, t6_f);
-    let t7_f = fma(t253, t285, fma(t47, t291, fma(t44, t290, t41 * t288)));
-    let t316 = fma(-t255, t283, t7_f);
-    let t8_f = fma(t254, t283, fma(t47, t292, fma(t44, t291, t41 * t289)));
-    let t317 = fma(-t253, t284, t8_f);
-    let t318 = fma(t44, t285, fma(-t47, t284, p.m6 * t253));
-    let t319 = fma(t47, t283, fma(-t41, t285, p.m6 * t254));
-    let t320 = fma(t41, t284, fma(-t44, t283, p.m6 * t255));
-    let t321 = t41 * t303;
-    let t322 = t44 * t304;
-    let t323 = t47 * t305;
-    let t324 = t41 * t304;
-    let t325 = t44 * t306;
-    let t326 = t47 * t307;
-    let t327 = t41 * t305;
-    let t328 = t44 * t307;
-    let t329 = t47 * t308;
-    let t330 = t255 * t300;
-    let t331 = t254 * t301;
-    let t332 = t253 * t301;
-    let t333 = t255 * t299;
-    let t334 = t254 * t299;
-    let t335 = t253 * t300;
-    let t336 = t47 * t300;
-    let t337 = t44 * t301;
-    let t338 = t41 * t301;
-    let t339 = t47 * t299;
-    let t340 = t44 * t299;
-    let t341 = t41 * t300;
-    let t342 = t44 * t311;
-    let t343 = t47 * t310;
-    let t344 = t47 * t309;
-    let t345 = t41 * t311;
-    let t346 = t41 * t310;
-    let t347 = t44 * t309;
-    let t348 = t254 * t314;
-    let t349 = t255 * t313;
-    let t350 = t255 * t312;
-    let t351 = t253 * t314;
-    let t352 = t253 * t313;
-    let t353 = t254 * t312;
-    let t354 = t44 * t314;
-    let t355 = t47 * t313;
-    let t356 = t47 * t312;
-    let t357 = t41 * t314;
-    let t358 = t41 * t313;
-    let t359 = t44 * t312;
-    let t9_f = fma(t267, t284, fma(t264, t289, fma(t263, t288, t262 * t287)));
-    let t10_f = fma(0.5, t322, fma(0.5, t321, fma(-t266, t285, t9_f)));
-    let t11_f = fma(-0.5, t331, fma(0.5, t330, fma(0.5, t323, t10_f)));
-    let t12_f = fma(0.5, t348, fma(-0.5, t343, fma(0.5, t342, t11_f)));
-    let t360 = fma(-0.5, t349, t12_f);
-    let t13_f = fma(t265, t285, fma(t264, t291, fma(t263, t290, t262 * t288)));
-    let t14_f = fma(0.5, t325, fma(0.5, t324, fma(-t267, t283, t13_f)));
-    let t15_f = fma(-0.5, t333, fma(0.5, t332, fma(0.5, t326, t14_f)));
-    let t16_f = fma(0.5, t350, fma(-0.5, t345, fma(0.5, t344, t15_f)));
-    let t361 = fma(-0.5, t351, t16_f);
-    let t17_f = fma(t266, t283, fma(t264, t292, fma(t263, t291, t262 * t289)));
-    let t18_f = fma(0.5, t328, fma(0.5, t327, fma(-t265, t284, t17_f)));
-    let t19_f = fma(-0.5, t335, fma(0.5, t334, fma(0.5, t329, t18_f)));
-    let t20_f = fma(0.5, t352, fma(-0.5, t347, fma(0.5, t346, t19_f)));
-    let t362 = fma(-0.5, t353, t20_f);
-    let t21_f = fma(-0.5, t336, fma(t263, t285, fma(-t264, t284, p.m6 * t265)));
-    let t363 = fma(-0.5, t355, fma(0.5, t354, fma(0.5, t337, t21_f)));
-    let t22_f = fma(-0.5, t338, fma(t264, t283, fma(-t262, t285, p.m6 * t266)));
-    let t364 = fma(-0.5, t357, fma(0.5, t356, fma(0.5, t339, t22_f)));
-    let t23_f = fma(-0.5, t340, fma(t262, t284, fma(-t263, t283, p.m6 * t267)));
-    let t365 = fma(-0.5, t359, fma(0.5, t358, fma(0.5, t341, t23_f)));
-    let t24_f = fma(0.5, t330, fma(0.5, t323, fma(0.5, t322, 0.5 * t321)));
-    let t25_f = fma(0.5, t343, fma(-0.5, t342, fma(-0.5, t331, t24_f)));
-    let t366 = fma(0.5, t349, fma(-0.5, t348, t25_f));
-    let t26_f = fma(0.5, t332, fma(0.5, t326, fma(0.5, t325, 0.5 * t324)));
-    let t27_f = fma(0.5, t345, fma(-0.5, t344, fma(-0.5, t333, t26_f)));
-    let t367 = fma(0.5, t351, fma(-0.5, t350, t27_f));
-    let t28_f = fma(0.5, t334, fma(0.5, t329, fma(0.5, t328, 0.5 * t327)));
-    let t29_f = fma(0.5, t347, fma(-0.5, t346, fma(-0.5, t335, t28_f)));
-    let t368 = fma(0.5, t353, fma(-0.5, t352, t29_f));
-    let t369 = fma(0.5, t355, fma(-0.5, t354, fma(-0.5, t336, 0.5 * t337)));
-    let t370 = fma(0.5, t357, fma(-0.5, t356, fma(-0.5, t338, 0.5 * t339)));
-    let t371 = fma(0.5, t359, fma(-0.5, t358, fma(-0.5, t340, 0.5 * t341)));
-    let t372 = p.m5 + p.m6;
-    let t373 = t233 + t283;
-    let t374 = t234 + t284;
-    let t375 = t235 + t285;
-    let t376 = t237 + t287;
-    let t377 = t238 + t288;
-    let t378 = t239 + t289;
-    let t379 = t240 + t290;
-    let t380 = t241 + t291;
-    let t381 = t242 + t292;
-    let t382 = t249 + t299;
-    let t383 = t250 + t300;
-    let t384 = t251 + t301;
-    let t385 = fma(-2.0 * t218, t249, fma(2.0, t252, fma(-2.0, t247, 2.0 * t246)))
-        + t303;
-    let t30_f = fma(-t208, t230, fma(t207, t231, fma(-t206, t229, t208 * t227)));
-    let t386 = fma(-t218, t250, fma(-t219, t249, t30_f)) + t304;
-    let t31_f = fma(-t208, t231, fma(t207, t232, fma(-t207, t227, t206 * t228)));
-    let t387 = fma(-t218, t251, fma(-t220, t249, t31_f)) + t305;
-    let t388 = fma(-2.0 * t219, t250, fma(2.0, t252, fma(-2.0, t248, 2.0 * t247)))
-        + t306;
-    let t32_f = fma(-t206, t232, fma(t208, t229, fma(-t207, t228, t206 * t230)));
-    let t389 = fma(-t219, t251, fma(-t220, t250, t32_f)) + t307;
-    let t390 = fma(-2.0 * t220, t251, fma(2.0, t252, fma(-2.0, t246, 2.0 * t248)))
-        + t308;
-    let t33_f = fma(t211, t234, fma(t208, t239, fma(t207, t238, t206 * t237)));
-    let t391 = fma(-t210, t235, t33_f) + t309;
-    let t34_f = fma(t209, t235, fma(t208, t241, fma(t207, t240, t206 * t238)));
-    let t392 = fma(-t211, t233, t34_f) + t310;
-    let t35_f = fma(t210, t233, fma(t208, t242, fma(t207, t241, t206 * t239)));
-    let t393 = fma(-t209, t234, t35_f) + t311;
-    let t394 = fma(t207, t235, fma(-t208, t234, p.m5 * t209)) + t312;
-    let t395 = fma(t208, t233, fma(-t206, t235, p.m5 * t210)) + t313;
-    let t396 = fma(t206, t234, fma(-t207, t233, p.m5 * t211)) + t314;
-    let t36_f = fma(t205, t374, fma(t39, t378, fma(t36, t377, t33 * t376)));
-    let t397 = fma(-t204, t375, t36_f);
-    let t37_f = fma(t203, t375, fma(t39, t380, fma(t36, t379, t33 * t377)));
-    let t398 = fma(-t205, t373, t37_f);
-    let t38_f = fma(t204, t373, fma(t39, t381, fma(t36, t380, t33 * t378)));
-    let t399 = fma(-t203, t374, t38_f);
-    let t400 = fma(t36, t375, fma(-t39, t374, t203 * t372));
-    let t401 = fma(t39, t373, fma(-t33, t375, t204 * t372));
-    let t402 = fma(t33, t374, fma(-t36, t373, t205 * t372));
-    let t403 = t33 * t385;
-    let t404 = t36 * t386;
-    let t405 = t39 * t387;
-    let t406 = t33 * t386;
-    let t407 = t36 * t388;
-    let t408 = t39 * t389;
-    let t409 = t33 * t387;
-    let t410 = t36 * t389;
-    let t411 = t39 * t390;
-    let t412 = t205 * t383;
-    let t413 = t204 * t384;
-    let t414 = t203 * t384;
-    let t415 = t205 * t382;
-    let t416 = t204 * t382;
-    let t417 = t203 * t383;
-    let t418 = t39 * t383;
-    let t419 = t36 * t384;
-    let t420 = t33 * t384;
-    let t421 = t39 * t382;
-    let t422 = t36 * t382;
-    let t423 = t33 * t383;
-    let t424 = t36 * t393;
-    let t425 = t39 * t392;
-    let t426 = t39 * t391;
-    let t427 = t33 * t393;
-    let t428 = t33 * t392;
-    let t429 = t36 * t391;
-    let t430 = t204 * t396;
-    let t431 = t205 * t395;
-    let t432 = t205 * t394;
-    let t433 = t203 * t396;
-    let t434 = t203 * t395;
-    let t435 = t204 * t394;
-    let t436 = t36 * t396;
-    let t437 = t39 * t395;
-    let t438 = t39 * t394;
-    let t439 = t33 * t396;
-    let t440 = t33 * t395;
-    let t441 = t36 * t394;
-    let t39_f = fma(t216, t373, fma(t214, t381, fma(t213, t380, t212 * t378)));
-    let t40_f = fma(0.5, t410, fma(0.5, t409, fma(-t215, t374, t39_f)));
-    let t41_f = fma(-0.5, t417, fma(0.5, t416, fma(0.5, t411, t40_f)));
-    let t42_f = fma(0.5, t434, fma(-0.5, t429, fma(0.5, t428, t41_f)));
-    let t442 = fma(-0.5, t435, t42_f);
-    let t43_f = fma(-0.5, t418, fma(t213, t375, fma(-t214, t374, t215 * t372)));
-    let t443 = fma(-0.5, t437, fma(0.5, t436, fma(0.5, t419, t43_f)));
-    let t44_f = fma(-0.5, t420, fma(t214, t373, fma(-t212, t375, t216 * t372)));
-    let t444 = fma(-0.5, t439, fma(0.5, t438, fma(0.5, t421, t44_f)));
-    let t45_f = fma(-0.5, t422, fma(t212, t374, fma(-t213, t373, t217 * t372)));
-    let t445 = fma(-0.5, t441, fma(0.5, t440, fma(0.5, t423, t45_f)));
-    let t46_f = fma(0.5, t416, fma(0.5, t411, fma(0.5, t410, 0.5 * t409)));
-    let t47_f = fma(0.5, t429, fma(-0.5, t428, fma(-0.5, t417, t46_f)));
-    let t446 = fma(0.5, t435, fma(-0.5, t434, t47_f));
-    let t447 = fma(0.5, t437, fma(-0.5, t436, fma(-0.5, t418, 0.5 * t419)));
-    let t448 = fma(0.5, t439, fma(-0.5, t438, fma(-0.5, t420, 0.5 * t421)));
-    let t449 = fma(0.5, t441, fma(-0.5, t440, fma(-0.5, t422, 0.5 * t423)));
-    let t450 = p.m4 + t372;
-    let t451 = t183 + t373;
-    let t452 = t184 + t374;
-    let t453 = t185 + t375;
-    let t454 = t187 + t376;
-    let t455 = t188 + t377;
-    let t456 = t189 + t378;
-    let t457 = t190 + t379;
-    let t458 = t191 + t380;
-    let t459 = t192 + t381;
-    let t460 = t199 + t382;
-    let t461 = t200 + t383;
-    let t462 = t201 + t384;
-    let t463 = fma(-2.0 * t169, t199, fma(2.0, t202, fma(-2.0, t197, 2.0 * t196)))
-        + t385;
-    let t48_f = fma(-dq1, t180, fma(t161, t181, fma(-t160, t179, dq1 * t177)));
-    let t464 = fma(-t169, t200, fma(-t170, t199, t48_f)) + t386;
-    let t49_f = fma(-dq1, t181, fma(t161, t182, fma(-t161, t177, t160 * t178)));
-    let t465 = fma(-t169, t201, fma(-t171, t199, t49_f)) + t387;
-    let t466 = fma(-2.0 * t170, t200, fma(2.0, t202, fma(-2.0, t198, 2.0 * t197)))
-        + t388;
-    let t50_f = fma(-t160, t182, fma(dq1, t179, fma(-t161, t178, t160 * t180)));
-    let t467 = fma(-t170, t201, fma(-t171, t200, t50_f)) + t389;
-    let t51_f = fma(t164, t184, fma(dq1, t189, fma(t161, t188, t160 * t187)));
-    let t468 = fma(-t163, t185, t51_f) + t391;
-    let t52_f = fma(t162, t185, fma(dq1, t191, fma(t161, t190, t160 * t188)));
-    let t469 = fma(-t164, t183, t52_f) + t392;
-    let t53_f = fma(t163, t183, fma(dq1, t192, fma(t161, t191, t160 * t189)));
-    let t470 = fma(-t162, t184, t53_f) + t393;
-    let t471 = fma(t161, t185, fma(-dq1, t184, p.m4 * t162)) + t394;
-    let t472 = fma(dq1, t183, fma(-t160, t185, p.m4 * t163)) + t395;
-    let t473 = fma(t160, t184, fma(-t161, t183, p.m4 * t164)) + t396;
-    let t474 = fma(-t158, t453, fma(t159, t452, fma(t13, t455, t14 * t454)));
-    let t475 = fma(-t159, t451, fma(t157, t453, fma(t13, t457, t14 * t455)));
-    let t476 = fma(-t157, t452, fma(t158, t451, fma(t13, t458, t14 * t456)));
-    let t477 = fma(t13, t453, t157 * t450);
-    let t478 = fma(-t14, t453, t158 * t450);
-    let t479 = fma(t14, t452, fma(-t13, t451, t159 * t450));
-    let t480 = t14 * t463;
-    let t481 = t13 * t464;
-    let t482 = t14 * t464;
-    let t483 = t13 * t466;
-    let t484 = t14 * t465;
-    let t485 = t13 * t467;
-    let t486 = t159 * t461;
-    let t487 = t158 * t462;
-    let t488 = t157 * t462;
-    let t489 = t159 * t460;
-    let t490 = t158 * t460;
-    let t491 = t157 * t461;
-    let t492 = t13 * t462;
-    let t493 = t14 * t462;
-    let t494 = t13 * t460;
-    let t495 = t14 * t461;
-    let t496 = t13 * t470;
-    let t497 = t14 * t470;
-    let t498 = t14 * t469;
-    let t499 = t13 * t468;
-    let t500 = t158 * t473;
-    let t501 = t159 * t472;
-    let t502 = t159 * t471;
-    let t503 = t157 * t473;
-    let t504 = t157 * t472;
-    let t505 = t158 * t471;
-    let t506 = t13 * t473;
-    let t507 = t14 * t473;
-    let t508 = t14 * t472;
-    let t509 = t13 * t471;
-    let t54_f = fma(t167, t451, fma(t165, t459, fma(t72, t458, t71 * t456)));
-    let t55_f = fma(0.5, t485, fma(0.5, t484, fma(-t166, t452, t54_f)));
-    let t56_f = fma(0.5, t498, fma(-0.5, t491, fma(0.5, t490, t55_f)));
-    let t510 = fma(-0.5, t505, fma(0.5, t504, fma(-0.5, t499, t56_f)));
-    let t57_f = fma(0.5, t492, fma(t72, t453, fma(-t165, t452, t166 * t450)));
-    let t511 = fma(0.5, t506, t57_f);
-    let t58_f = fma(-0.5, t493, fma(t165, t451, fma(-t71, t453, t167 * t450)));
-    let t512 = fma(-0.5, t507, t58_f);
-    let t59_f = fma(-0.5, t491, fma(0.5, t490, fma(0.5, t485, 0.5 * t484)));
-    let t60_f = fma(-0.5, t504, fma(0.5, t499, fma(-0.5, t498, t59_f)));
-    let t513 = fma(0.5, t505, t60_f);
-    let t514 = fma(-0.5, t506, 0.5 * t492);
-    let t515 = fma(-0.5, t493, 0.5 * t507);
-    let t516 = fma(0.5, t509, fma(-0.5, t508, fma(-0.5, t494, 0.5 * t495)));
-    let t517 = p.m3 + t450;
-    let t518 = t137 + t451;
-    let t519 = t138 + t452;
-    let t520 = t139 + t453;
-    let t521 = t141 + t454;
-    let t522 = t142 + t455;
-    let t523 = t143 + t456;
-    let t524 = t144 + t457;
-    let t525 = t145 + t458;
-    let t526 = t146 + t459;
-    let t527 = t153 + t460;
-    let t528 = t154 + t461;
-    let t529 = t155 + t462;
-    let t530 = fma(-2.0 * t123, t153, fma(2.0, t156, fma(-2.0, t151, 2.0 * t150)))
-        + t463;
-    let t61_f = fma(-dq1, t134, fma(t115, t135, fma(-t114, t133, dq1 * t131)));
-    let t531 = fma(-t123, t154, fma(-t124, t153, t61_f)) + t464;
-    let t62_f = fma(-dq1, t135, fma(t115, t136, fma(-t115, t131, t114 * t132)));
-    let t532 = fma(-t123, t155, fma(-t125, t153, t62_f)) + t465;
-    let t533 = fma(-2.0 * t124, t154, fma(2.0, t156, fma(-2.0, t152, 2.0 * t151)))
-        + t466;
-    let t63_f = fma(-t114, t136, fma(dq1, t133, fma(-t115, t132, t114 * t134)));
-    let t534 = fma(-t124, t155, fma(-t125, t154, t63_f)) + t467;
-    let t64_f = fma(t118, t138, fma(dq1, t143, fma(t115, t142, t114 * t141)));
-    let t535 = fma(-t117, t139, t64_f) + t468;
-    let t65_f = fma(t116, t139, fma(dq1, t145, fma(t115, t144, t114 * t142)));
-    let t536 = fma(-t118, t137, t65_f) + t469;
-    let t66_f = fma(t117, t137, fma(dq1, t146, fma(t115, t145, t114 * t143)));
-    let t537 = fma(-t116, t138, t66_f) + t470;
-    let t538 = fma(t115, t139, fma(-dq1, t138, p.m3 * t116)) + t471;
-    let t539 = fma(dq1, t137, fma(-t114, t139, p.m3 * t117)) + t472;
-    let t540 = fma(t114, t138, fma(-t115, t137, p.m3 * t118)) + t473;
-    let t541 = fma(-t112, t520, fma(t113, t519, fma(t13, t522, t14 * t521)));
-    let t542 = fma(-t113, t518, fma(t111, t520, fma(t13, t524, t14 * t522)));
-    let t543 = fma(-t111, t519, fma(t112, t518, fma(t13, t525, t14 * t523)));
-    let t544 = fma(t13, t520, t111 * t517);
-    let t545 = fma(-t14, t520, t112 * t517);
-    let t546 = fma(t14, t519, fma(-t13, t518, t113 * t517));
-    let t547 = t14 * t530;
-    let t548 = t13 * t531;
-    let t549 = t14 * t531;
-    let t550 = t13 * t533;
-    let t551 = t14 * t532;
-    let t552 = t13 * t534;
-    let t553 = t113 * t528;
-    let t554 = t112 * t529;
-    let t555 = t111 * t529;
-    let t556 = t113 * t527;
-    let t557 = t112 * t527;
-    let t558 = t111 * t528;
-    let t559 = t13 * t529;
-    let t560 = t14 * t529;
-    let t561 = t13 * t537;
-    let t562 = t14 * t537;
-    let t563 = t14 * t536;
-    let t564 = t13 * t535;
-    let t565 = t112 * t540;
-    let t566 = t113 * t539;
-    let t567 = t113 * t538;
-    let t568 = t111 * t540;
-    let t569 = t111 * t539;
-    let t570 = t112 * t538;
-    let t571 = t13 * t540;
-    let t572 = t14 * t540;
-    let t67_f = fma(t121, t518, fma(t119, t526, fma(t72, t525, t71 * t523)));
-    let t68_f = fma(0.5, t552, fma(0.5, t551, fma(-t120, t519, t67_f)));
-    let t69_f = fma(0.5, t563, fma(-0.5, t558, fma(0.5, t557, t68_f)));
-    let t573 = fma(-0.5, t570, fma(0.5, t569, fma(-0.5, t564, t69_f)));
-    let t70_f = fma(-0.5, t558, fma(0.5, t557, fma(0.5, t552, 0.5 * t551)));
-    let t71_f = fma(-0.5, t569, fma(0.5, t564, fma(-0.5, t563, t70_f)));
-    let t574 = fma(0.5, t570, t71_f);
-    let t575 = fma(-0.5, t571, 0.5 * t559);
-    let t576 = fma(-0.5, t560, 0.5 * t572);
-    let t577 = p.m2 + t517;
-    let t578 = t91 + t518;
-    let t579 = t92 + t519;
-    let t580 = t93 + t520;
-    let t581 = t96 + t522;
-    let t582 = t97 + t523;
-    let t583 = t99 + t525;
-    let t584 = t100 + t526;
-    let t585 = t109 + t529;
-    let t72_f = fma(-dq1, t88, fma(t68, t89, fma(-t67, t87, dq1 * t85)));
-    let t586 = fma(-t77, t108, fma(-t78, t107, t72_f)) + t531;
-    let t73_f = fma(t70, t91, fma(dq1, t100, fma(t68, t99, t67 * t97)));
-    let t587 = fma(-t69, t92, t73_f) + t537;
-    let t588 = fma(-t68, t91, t67 * t92) + t540;
-    let t589 = fma(-t66, t580, fma(t13, t581, t14 * (t95 + t521)));
-    let t590 = fma(t65, t580, fma(t13, t98 + t524, t14 * t581));
-    let t591 = fma(-t65, t579, fma(t66, t578, fma(t13, t583, t14 * t582)));
-    let t592 = fma(t13, t580, t65 * t577);
-    let t593 = fma(-t14, t580, t66 * t577);
-    let t74_f = fma(-dq1, t89, fma(t68, t90, fma(-t68, t85, t67 * t86)));
-    let t594 = t14 * (fma(-t77, t109, fma(-t79, t107, t74_f)) + t532);
-    let t75_f = fma(-t67, t90, fma(dq1, t87, fma(-t68, t86, t67 * t88)));
-    let t595 = t13 * (fma(-t78, t109, fma(-t79, t108, t75_f)) + t534);
-    let t596 = t66 * (t107 + t527);
-    let t597 = t65 * (t108 + t528);
-    let t598 = t14 * (fma(t69, t93, fma(dq1, t99, fma(t68, t98, t67 * t96))) + t536);
-    let t599 = t13 * (fma(-t70, t93, fma(dq1, t97, fma(t68, t96, t67 * t95))) + t535);
-    let t600 = t65 * (fma(dq1, t91, fma(-t67, t93, p.m2 * t70)) + t539);
-    let t601 = t66 * (fma(t68, t93, fma(-dq1, t92, p.m2 * t69)) + t538);
-    let t76_f = fma(t75, t578, fma(t73, t584, fma(t72, t583, t71 * t582)));
-    let t77_f = fma(0.5, t595, fma(0.5, t594, fma(-t74, t579, t76_f)));
-    let t78_f = fma(0.5, t598, fma(-0.5, t597, fma(0.5, t596, t77_f)));
-    let t602 = fma(-0.5, t601, fma(0.5, t600, fma(-0.5, t599, t78_f)));
-    let t79_f = fma(-0.5, t597, fma(0.5, t596, fma(0.5, t595, 0.5 * t594)));
-    let t80_f = fma(-0.5, t600, fma(0.5, t599, fma(-0.5, t598, t79_f)));
-    let t603 = fma(0.5, t601, t80_f);
-    let t604 = fma(
-        -t64,
-        p.m1 * t64,
-        fma(p.m1, fma(t64, t64, fma(t63, t63, t62 * t62)), p.i1zz),
-    ) + t584;
-    let t605 = 0.5
+    let t188 = p.m6 * t173;
+    let t189 = p.m6 * t174;
+    let t190 = p.m6 * t175;
+    let t191 = p.m6 * fma(t175, t175, fma(t174, t174, t173 * t173));
+    let t192 = fma(-t173, t188, t182) + t191;
+    let t193 = fma(-t174, t188, t183);
+    let t194 = fma(-t175, t188, t184);
+    let t195 = fma(-t174, t189, t185 + t191);
+    let t196 = fma(-t175, t189, t186);
+    let t197 = fma(-t175, t190, t187 + t191);
+    let t198 = fma(-t163, t174, fma(t162, t175, t164));
+    let t199 = fma(-t161, t175, fma(t163, t173, t165));
+    let t200 = fma(-t162, t173, fma(t161, t174, t166));
+    let t201 = t162 * t184;
+    let t202 = t163 * t183;
+    let t203 = t161 * t186;
+    let t204 = p.m6 * t198;
+    let t205 = p.m6 * t199;
+    let t206 = p.m6 * t200;
+    let t207 = p.m6 * fma(t175, t200, fma(t174, t199, t173 * t198));
+    let t0_f = fma(-t163, t185, fma(t162, t186, fma(-t161, t184, t163 * t182)));
+    let t208 = fma(-t173, t205, fma(-t174, t204, t0_f));
+    let t1_f = fma(-t163, t186, fma(t162, t187, fma(-t162, t182, t161 * t183)));
+    let t209 = fma(-t173, t206, fma(-t175, t204, t1_f));
+    let t210 = fma(-2.0 * t174, t205, fma(2.0, t207, fma(-2.0, t203, 2.0 * t202)));
+    let t2_f = fma(-t161, t187, fma(t163, t184, fma(-t162, t183, t161 * t185)));
+    let t211 = fma(-t174, t206, fma(-t175, t205, t2_f));
+    let t212 = fma(-2.0 * t175, t206, fma(2.0, t207, fma(-2.0, t201, 2.0 * t203)));
+    let t3_f = fma(t166, t189, fma(t163, t194, fma(t162, t193, t161 * t192)));
+    let t213 = fma(-t165, t190, t3_f);
+    let t4_f = fma(t164, t190, fma(t163, t196, fma(t162, t195, t161 * t193)));
+    let t214 = fma(-t166, t188, t4_f);
+    let t5_f = fma(t165, t188, fma(t163, t197, fma(t162, t196, t161 * t194)));
+    let t215 = fma(-t164, t189, t5_f);
+    let t216 = fma(t162, t190, fma(-t163, t189, p.m6 * t164));
+    let t217 = fma(t163, t188, fma(-t161, t190, p.m6 * t165));
+    let t218 = fma(t161, t189, fma(-t162, t188, p.m6 * t166));
+    let t6_f = fma(t160, t189, fma(t33, t194, fma(t31, t193, t28 * t192)));
+    let t219 = fma(-t159, t190, t6_f);
+    let t7_f = fma(t158, t190, fma(t33, t196, fma(t31, t195, t28 * t193)));
+    let t220 = fma(-t160, t188, t7_f);
+    let t8_f = fma(t159, t188, fma(t33, t197, fma(t31, t196, t28 * t194)));
+    let t221 = fma(-t158, t189, t8_f);
+    let t222 = fma(t31, t190, fma(-t33, t189, p.m6 * t158));
+    let t223 = fma(t33, t188, fma(-t28, t190, p.m6 * t159));
+    let t224 = fma(t28, t189, fma(-t31, t188, p.m6 * t160));
+    let t225 = t28 * fma(-2.0 * t173, t204, fma(2.0, t207, fma(-2.0, t202, 2.0 * t201)));
+    let t226 = t31 * t208;
+    let t227 = t33 * t209;
+    let t228 = t28 * t208;
+    let t229 = t31 * t210;
+    let t230 = t33 * t211;
+    let t231 = t28 * t209;
+    let t232 = t31 * t211;
+    let t233 = t33 * t212;
+    let t234 = t160 * t205;
+    let t235 = t159 * t206;
+    let t236 = t158 * t206;
+    let t237 = t160 * t204;
+    let t238 = t159 * t204;
+    let t239 = t158 * t205;
+    let t240 = t33 * t205;
+    let t241 = t31 * t206;
+    let t242 = t28 * t206;
+    let t243 = t33 * t204;
+    let t244 = t31 * t204;
+    let t245 = t28 * t205;
+    let t246 = t31 * t215;
+    let t247 = t33 * t214;
+    let t248 = t33 * t213;
+    let t249 = t28 * t215;
+    let t250 = t28 * t214;
+    let t251 = t31 * t213;
+    let t252 = t159 * t218;
+    let t253 = t160 * t217;
+    let t254 = t160 * t216;
+    let t255 = t158 * t218;
+    let t256 = t158 * t217;
+    let t257 = t159 * t216;
+    let t258 = t31 * t218;
+    let t259 = t33 * t217;
+    let t260 = t33 * t216;
+    let t261 = t28 * t218;
+    let t262 = t28 * t217;
+    let t263 = t31 * t216;
+    let t9_f = fma(t170, t190, fma(t169, t196, fma(t168, t195, t167 * t193)));
+    let t10_f = fma(0.5, t229, fma(0.5, t228, fma(-t172, t188, t9_f)));
+    let t11_f = fma(-0.5, t237, fma(0.5, t236, fma(0.5, t230, t10_f)));
+    let t12_f = fma(0.5, t254, fma(-0.5, t249, fma(0.5, t248, t11_f)));
+    let t264 = fma(-0.5, t255, t12_f);
+    let t13_f = fma(t171, t188, fma(t169, t197, fma(t168, t196, t167 * t194)));
+    let t14_f = fma(0.5, t232, fma(0.5, t231, fma(-t170, t189, t13_f)));
+    let t15_f = fma(-0.5, t239, fma(0.5, t238, fma(0.5, t233, t14_f)));
+    let t16_f = fma(0.5, t256, fma(-0.5, t251, fma(0.5, t250, t15_f)));
+    let t265 = fma(-0.5, t257, t16_f);
+    let t17_f = fma(-0.5, t240, fma(t168, t190, fma(-t169, t189, p.m6 * t170)));
+    let t266 = fma(-0.5, t259, fma(0.5, t258, fma(0.5, t241, t17_f)));
+    let t18_f = fma(-0.5, t244, fma(t167, t189, fma(-t168, t188, p.m6 * t172)));
+    let t267 = fma(-0.5, t263, fma(0.5, t262, fma(0.5, t245, t18_f)));
+    let t19_f = fma(0.5, t236, fma(0.5, t230, fma(0.5, t229, 0.5 * t228)));
+    let t20_f = fma(0.5, t249, fma(-0.5, t248, fma(-0.5, t237, t19_f)));
+    let t268 = fma(0.5, t255, fma(-0.5, t254, t20_f));
+    let t21_f = fma(0.5, t238, fma(0.5, t233, fma(0.5, t232, 0.5 * t231)));
+    let t22_f = fma(0.5, t251, fma(-0.5, t250, fma(-0.5, t239, t21_f)));
+    let t269 = fma(0.5, t257, fma(-0.5, t256, t22_f));
+    let t270 = fma(0.5, t259, fma(-0.5, t258, fma(-0.5, t240, 0.5 * t241)));
+    let t271 = fma(0.5, t263, fma(-0.5, t262, fma(-0.5, t244, 0.5 * t245)));
+    let t272 = p.m5 + p.m6;
+    let t273 = t140 + t188;
+    let t274 = t141 + t189;
+    let t275 = t142 + t190;
+    let t276 = t145 + t193;
+    let t277 = t146 + t194;
+    let t278 = t147 + t195;
+    let t279 = t148 + t196;
+    let t280 = t149 + t197;
+    let t281 = t154 + t204;
+    let t282 = t155 + t205;
+    let t23_f = fma(-t117, t139, fma(t118, t136, fma(-t94, t135, t117 * t137)));
+    let t283 = fma(-t127, t156, fma(-t128, t155, t23_f)) + t211;
+    let t284 = fma(-2.0 * t128, t156, fma(2.0, t157, fma(-2.0 * t94, t136, 2.0 * t153)))
+        + t212;
+    let t24_f = fma(t96, t141, fma(t118, t146, fma(t94, t145, t117 * t144)));
+    let t285 = fma(-t119, t142, t24_f) + t213;
+    let t286 = fma(t94, t142, fma(-t118, t141, p.m5 * t95)) + t216;
+    let t287 = fma(t118, t140, fma(-t117, t142, p.m5 * t119)) + t217;
+    let t288 = fma(-t116, t275, fma(t26, t277, t23 * (t144 + t192)));
+    let t289 = fma(t26, t279, t23 * t276);
+    let t290 = fma(t116, t273, fma(t26, t280, t23 * t277));
+    let t291 = -t26 * t274;
+    let t292 = fma(t26, t273, fma(-t23, t275, t116 * t272));
+    let t293 = t23 * t274;
+    let t25_f = fma(-t118, t137, fma(t94, t138, fma(-t117, t136, t118 * t134)));
+    let t294 = t23 * (fma(-t126, t155, fma(-t127, t154, t25_f)) + t208);
+    let t295 = t26 * t283;
+    let t26_f = fma(-t118, t138, fma(t94, t139, fma(-t94, t134, t117 * t135)));
+    let t296 = t23 * (fma(-t126, t156, fma(-t128, t154, t26_f)) + t209);
+    let t297 = t26 * t284;
+    let t298 = t116 * t281;
+    let t299 = t26 * t282;
+    let t300 = t23 * t282;
+    let t301 = t26 * t285;
+    let t27_f = fma(t119, t140, fma(t118, t149, fma(t94, t148, t117 * t146)));
+    let t302 = t23 * (fma(-t95, t141, t27_f) + t215);
+    let t28_f = fma(t95, t142, fma(t118, t148, fma(t94, t147, t117 * t145)));
+    let t303 = t23 * (fma(-t96, t140, t28_f) + t214);
+    let t304 = t116 * t286;
+    let t305 = t26 * t287;
+    let t306 = t23 * t287;
+    let t29_f = fma(t123, t275, fma(t122, t279, fma(t121, t278, t120 * t276)));
+    let t30_f = fma(0.5, t295, fma(0.5, t294, fma(-t125, t273, t29_f)));
+    let t307 = fma(-0.5, t302, fma(0.5, t301, t30_f));
+    let t31_f = fma(t124, t273, fma(t122, t280, fma(t121, t279, t120 * t277)));
+    let t32_f = fma(0.5, t297, fma(0.5, t296, fma(-t123, t274, t31_f)));
+    let t308 = fma(-0.5, t304, fma(0.5, t303, fma(0.5, t298, t32_f)));
+    let t33_f = fma(-0.5, t299, fma(t121, t275, fma(-t122, t274, t123 * t272)));
+    let t309 = fma(-0.5, t305, t33_f);
+    let t34_f = fma(0.5, t300, fma(t120, t274, fma(-t121, t273, t125 * t272)));
+    let t310 = fma(0.5, t306, t34_f);
+    let t311 = fma(0.5, t302, fma(-0.5, t301, fma(0.5, t295, 0.5 * t294)));
+    let t35_f = fma(-0.5, t303, fma(0.5, t298, fma(0.5, t297, 0.5 * t296)));
+    let t312 = fma(0.5, t304, t35_f);
+    let t313 = fma(-0.5, t299, 0.5 * t305);
+    let t314 = fma(-0.5, t306, 0.5 * t300);
+    let t315 = p.m4 + t272;
+    let t316 = t104 + t273;
+    let t317 = t105 + t274;
+    let t318 = t106 + t275;
+    let t319 = t108 + t276;
+    let t320 = t109 + t277;
+    let t321 = fma(-p.c4y, t105, p.i4yy + t107) + t278;
+    let t322 = fma(-t101, t105, fma(p.i4yz, t26, p.i4xy * t25)) + t279;
+    let t323 = fma(p.m4, t110, t281);
+    let t324 = t113 + t282;
+    let t325 = t114 + (t156 + t206);
+    let t326 = fma(-2.0 * p.c4y, t113, fma(2.0, t115, 2.0 * dq1 * t102))
+        + (fma(-2.0 * t127, t155, fma(2.0, t157, fma(-2.0, t153, 2.0 * t118 * t135)))
+            + t210);
+    let t327 = fma(-p.c4y, t114, fma(-t101, t113, fma(-t94, t102, dq1 * t103))) + t283;
+    let t328 = fma(t96, t105, fma(dq1, t109, t94 * t108)) + t285;
+    let t329 = fma(t94, t106, fma(-dq1, t105, p.m4 * t95)) + t286;
+    let t330 = fma(dq1, t104, t287);
+    let t331 = fma(-t94, t104, p.m4 * t96)
+        + (fma(t117, t141, fma(-t94, t140, p.m5 * t96)) + t218);
+    let t332 = fma(-t24, t316, fma(t93, t318, t321));
+    let t333 = fma(t93, t315, t318);
+    let t334 = fma(t24, t315, -t316);
+    let t335 = t93 * t325;
+    let t336 = t24 * t323;
+    let t337 = t93 * t324;
+    let t338 = t24 * t329;
+    let t339 = t93 * t331;
+    let t340 = t93 * t330;
+    let t36_f = fma(-t99, t316, fma(t97, t318, fma(t51, t319, 0.5 * t326)));
+    let t37_f = fma(0.5, t338, fma(-0.5, t336, fma(0.5, t335, t36_f)));
+    let t341 = fma(-0.5, t339, t37_f);
+    let t38_f = fma(t98, t316, fma(t51, t320, fma(-0.5, t328, 0.5 * t327)));
+    let t342 = fma(0.5, t340, fma(-0.5, t337, fma(-t97, t317, t38_f)));
+    let t343 = fma(t97, t315, fma(0.5, t331, 0.5 * t325));
+    let t39_f = fma(-0.5, t338, fma(-0.5, t336, fma(0.5, t335, 0.5 * t326)));
+    let t344 = fma(0.5, t339, t39_f);
+    let t345 = fma(-0.5, t340, fma(-0.5, t337, fma(0.5, t328, 0.5 * t327)));
+    let t346 = fma(-0.5, t331, 0.5 * t325);
+    let t347 = fma(-0.5, t323, 0.5 * t329);
+    let t348 = p.m3 + t315;
+    let t349 = t81 + t316;
+    let t350 = t82 + t317;
+    let t351 = t83 + t318;
+    let t352 = t85 + t319;
+    let t353 = t86 + t320;
+    let t354 = fma(-p.c3y, t82, p.i3yy + t84) + t321;
+    let t355 = fma(-t78, t82, fma(p.i3yz, t20, p.i3xy * t19)) + t322;
+    let t356 = fma(p.m3, t87, t323);
+    let t357 = t90 + t324;
+    let t358 = t91 + t325;
+    let t359 = fma(-2.0 * p.c3y, t90, fma(2.0, t92, 2.0 * dq1 * t79)) + t326;
+    let t360 = fma(-p.c3y, t91, fma(-t78, t90, fma(-t71, t79, dq1 * t80))) + t327;
+    let t361 = fma(t73, t82, fma(dq1, t86, t71 * t85)) + t328;
+    let t362 = fma(t71, t83, fma(-dq1, t82, p.m3 * t72)) + t329;
+    let t363 = fma(dq1, t81, t330);
+    let t364 = fma(-t71, t81, p.m3 * t73) + t331;
+    let t365 = fma(-t18, t349, fma(t70, t351, t354));
+    let t366 = fma(t70, t348, t351);
+    let t367 = fma(t18, t348, -t349);
+    let t368 = t70 * t358;
+    let t369 = t18 * t356;
+    let t370 = t70 * t357;
+    let t371 = t18 * t362;
+    let t372 = t70 * t364;
+    let t373 = t70 * t363;
+    let t40_f = fma(t75, t349, fma(t51, t353, fma(-0.5, t361, 0.5 * t360)));
+    let t374 = fma(0.5, t373, fma(-0.5, t370, fma(-t74, t350, t40_f)));
+    let t41_f = fma(-0.5, t371, fma(-0.5, t369, fma(0.5, t368, 0.5 * t359)));
+    let t375 = fma(0.5, t372, t41_f);
+    let t376 = fma(-0.5, t373, fma(-0.5, t370, fma(0.5, t361, 0.5 * t360)));
+    let t377 = fma(-0.5, t364, 0.5 * t358);
+    let t378 = t59 + t349;
+    let t379 = t61 + t351;
+    let t380 = t68 + t358;
+    let t381 = fma(-p.c2y, t68, fma(-t55, t67, fma(-dq2, t57, dq1 * t58))) + t360;
+    let t382 = fma(dq1, t64, dq2 * t63) + t361;
+    let t383 = -dq2 * t59 + t364;
+    let t384 = t48 * (t67 + t357);
+    let t385 = t48 * fma(dq1, t59, t363);
+    let t42_f = fma(t52, t378, fma(t51, t64 + t353, fma(-0.5, t382, 0.5 * t381)));
+    let t386 = fma(0.5, t385, fma(-0.5, t384, t42_f));
+    let t387 = fma(-0.5, t385, fma(-0.5, t384, fma(0.5, t382, 0.5 * t381)));
+    let t388 = fma(
+        -p.c1z,
+        p.m1 * p.c1z,
+        fma(p.m1, fma(p.c1z, p.c1z, fma(p.c1x, p.c1x, p.c1y * p.c1y)), p.i1zz),
+    )
+        + (fma(
+            -t55,
+            t61,
+            fma(t11, fma(p.i2zz, t11, p.i2xz * t13), t13 * fma(p.i2xx, t13, t56)) + t62,
+        )
+            + (fma(
+                -t78,
+                t83,
+                fma(
+                    t20,
+                    fma(p.i3zz, t20, p.i3xz * t19),
+                    t19 * fma(p.i3xz, t20, p.i3xx * t19),
+                ) + t84,
+            )
+                + (fma(
+                    -t101,
+                    t106,
+                    fma(
+                        t26,
+                        fma(p.i4zz, t26, p.i4xz * t25),
+                        t25 * fma(p.i4xz, t26, p.i4xx * t25),
+                    ) + t107,
+                ) + t280)));
+    let t389 = 0.5
         * fma(
             2.0 * p.m1,
-            fma(t63, dq1 * t62, t62 * (-dq1 * t63)),
-            fma(-2.0 * t79, t109, fma(2.0, t110, fma(-2.0, t104, 2.0 * t106)))
-                + (fma(-2.0 * t125, t155, fma(2.0, t156, fma(-2.0, t150, 2.0 * t152)))
-                    + (fma(
-                        -2.0 * t171,
-                        t201,
-                        fma(2.0, t202, fma(-2.0, t196, 2.0 * t198)),
-                    ) + t390)),
+            fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
+            fma(-2.0 * t55, t68, fma(-2.0 * dq2, t58, 2.0 * t69))
+                + (fma(-2.0 * t78, t91, fma(-2.0 * t71, t80, 2.0 * t92))
+                    + (fma(-2.0 * t101, t114, fma(-2.0 * t94, t103, 2.0 * t115)) + t284)),
         );
-    let t81_f = fma(
-        -0.5 * t13,
-        t587,
+    let t390 = fma(
+        t48,
+        fma(-0.5, t383, 0.5 * t380),
         fma(
-            -0.5 * t66,
-            t585,
+            t53,
+            -t378,
             fma(
-                0.5 * t13,
-                t586,
-                0.5 * t14
-                    * (fma(-2.0 * t77, t107, fma(2.0, t110, fma(-2.0, t105, 2.0 * t104)))
-                        + t530),
+                t51,
+                t63 + t352,
+                fma(
+                    0.5 * t48,
+                    t383,
+                    fma(
+                        0.5 * t48,
+                        t380,
+                        0.5
+                            * (fma(-2.0 * p.c2y, t67, fma(2.0, t69, 2.0 * dq1 * t57))
+                                + t359),
+                    ),
+                ),
             ),
         ),
     );
-    let t82_f = fma(
-        0.5 * t14,
-        t587,
+    let t43_f = fma(-t76, t349, fma(t74, t351, fma(t51, t352, 0.5 * t359)));
+    let t44_f = fma(0.5, t371, fma(-0.5, t369, fma(0.5, t368, t43_f)));
+    let t391 = fma(
+        t48,
+        fma(t74, t348, fma(0.5, t364, 0.5 * t358)),
+        fma(-0.5, t372, t44_f),
+    );
+    let t392 = fma(t48, t343, t341);
+    let t393 = fma(t48, t309, t307);
+    let t394 = fma(t48, t266, t264);
+    let t395 = t51 * fma(t18, t350, t352);
+    let t396 = fma(t48, t377, fma(t53, t367, t375 + t395));
+    let t45_f = fma(t70, t377, fma(t76, t367, fma(t74, t366, t375 + t395)));
+    let t397 = fma(t18, fma(-0.5, t356, 0.5 * t362), t45_f);
+    let t398 = fma(
+        t18,
+        fma(t51, t317, fma(-0.5, t329, fma(-0.5, t323, t99 * t315))),
+        fma(t70, t343, t341),
+    );
+    let t399 = fma(t18, t310, fma(t70, t309, t307));
+    let t400 = fma(t18, t267, fma(t70, t266, t264));
+    let t401 = t51 * fma(t24, t317, t319);
+    let t402 = fma(t48, t346, fma(t53, t334, t344 + t401));
+    let t46_f = fma(t70, t346, fma(t76, t334, fma(t74, t333, t344 + t401)));
+    let t403 = fma(t18, t347, t46_f);
+    let t47_f = fma(t93, t346, fma(t99, t334, fma(t97, t333, t344 + t401)));
+    let t404 = fma(t24, t347, t47_f);
+    let t405 = fma(t24, t310, fma(t93, t309, t307));
+    let t406 = fma(t24, t267, fma(t93, t266, t264));
+    let t407 = t51 * t288;
+    let t408 = fma(t48, t313, fma(t53, t293, fma(t52, t292, t311 + t407)));
+    let t48_f = fma(t76, t293, fma(t75, t292, fma(t74, t291, t311 + t407)));
+    let t409 = fma(t18, t314, fma(t70, t313, t48_f));
+    let t49_f = fma(t99, t293, fma(t98, t292, fma(t97, t291, t311 + t407)));
+    let t410 = fma(t24, t314, fma(t93, t313, t49_f));
+    let t50_f = fma(t172, t189, fma(t169, t194, fma(t168, t193, t167 * t192)));
+    let t51_f = fma(0.5, t226, fma(0.5, t225, fma(-t171, t190, t50_f)));
+    let t52_f = fma(-0.5, t235, fma(0.5, t234, fma(0.5, t227, t51_f)));
+    let t53_f = fma(0.5, t252, fma(-0.5, t247, fma(0.5, t246, t52_f)));
+    let t54_f = fma(-0.5, t242, fma(t169, t188, fma(-t167, t190, p.m6 * t171)));
+    let t411 = fma(
+        t116,
+        fma(-0.5, t261, fma(0.5, t260, fma(0.5, t243, t54_f))),
+        fma(t26, t265, t23 * fma(-0.5, t253, t53_f)),
+    );
+    let t412 = t51 * t219;
+    let t413 = fma(t48, t270, fma(t53, t224, fma(t52, t223, t268 + t412)));
+    let t55_f = fma(t76, t224, fma(t75, t223, fma(t74, t222, t268 + t412)));
+    let t414 = fma(t18, t271, fma(t70, t270, t55_f));
+    let t56_f = fma(t99, t224, fma(t98, t223, fma(t97, t222, t268 + t412)));
+    let t415 = fma(t24, t271, fma(t93, t270, t56_f));
+    let t57_f = fma(0.5, t234, fma(0.5, t227, fma(0.5, t226, 0.5 * t225)));
+    let t58_f = fma(0.5, t247, fma(-0.5, t246, fma(-0.5, t235, t57_f)));
+    let t59_f = fma(t123, t222, fma(t122, t221, fma(t121, t220, t120 * t219)));
+    let t60_f = fma(
+        t23,
+        fma(0.5, t253, fma(-0.5, t252, t58_f)),
+        fma(t125, t224, fma(t124, t223, t59_f)),
+    );
+    let t416 = fma(
+        t116,
+        fma(0.5, t261, fma(-0.5, t260, fma(-0.5, t242, 0.5 * t243))),
+        fma(t26, t269, t60_f),
+    );
+    let t417 = 1.0 / t388;
+    let t418 = fma(
+        -t48,
+        t60 + t350,
+        fma(-t55, t60, fma(p.i2yz, t11, p.i2xy * t13)) + t355,
+    ) * t417;
+    let t419 = fma(-t70, t350, t355) * t417;
+    let t420 = fma(-t93, t317, t322) * t417;
+    let t421 = t290 * t417;
+    let t422 = t221 * t417;
+    let t423 = fma(
+        -t388 * t418,
+        t418,
         fma(
-            0.5 * t65,
-            t585,
-            fma(
-                0.5 * t13,
-                fma(-2.0 * t78, t108, fma(2.0, t110, fma(-2.0, t106, 2.0 * t105)))
-                    + t533,
-                0.5 * t14 * t586,
-            ),
+            t48,
+            fma(t48, p.m2 + t348, t379),
+            fma(t48, t379, fma(-p.c2y, t60, p.i2yy + t62) + t354),
         ),
     );
-    let t83_f = fma(t74, t592, fma(t73, t591, fma(t72, t590, t71 * t589)));
-    let t84_f = fma(
-        t14,
-        fma(-0.5 * t66, t588, t81_f),
-        fma(t76, fma(-t13, t578, t14 * t579), fma(t75, t593, t83_f)),
+    let t424 = 1.0 / t423;
+    let t425 = t424 * fma(-t388 * t418, t419, fma(t48, t366, t365));
+    let t426 = t424 * fma(-t388 * t418, t420, fma(t48, t333, t332));
+    let t427 = t424 * fma(-t388 * t418, t421, fma(t48, t291, t289));
+    let t428 = t424 * fma(-t388 * t418, t422, fma(t48, t222, t220));
+    let t61_f = fma(-t388 * t419, t419, fma(t18, t367, fma(t70, t366, t365)));
+    let t429 = fma(-t423 * t425, t425, t61_f);
+    let t430 = 1.0 / t429;
+    let t62_f = fma(-t388 * t419, t420, fma(t18, t334, fma(t70, t333, t332)));
+    let t431 = t430 * fma(-t423 * t425, t426, t62_f);
+    let t63_f = fma(-t388 * t419, t421, fma(t18, t293, fma(t70, t291, t289)));
+    let t432 = t430 * fma(-t423 * t425, t427, t63_f);
+    let t64_f = fma(-t388 * t419, t422, fma(t18, t224, fma(t70, t222, t220)));
+    let t433 = t430 * fma(-t423 * t425, t428, t64_f);
+    let t65_f = fma(-t388 * t420, t420, fma(t24, t334, fma(t93, t333, t332)));
+    let t434 = fma(-t429 * t431, t431, fma(-t423 * t426, t426, t65_f));
+    let t435 = 1.0 / t434;
+    let t66_f = fma(-t388 * t420, t421, fma(t24, t293, fma(t93, t291, t289)));
+    let t436 = t435 * fma(-t429 * t431, t432, fma(-t423 * t426, t427, t66_f));
+    let t67_f = fma(-t388 * t420, t422, fma(t24, t224, fma(t93, t222, t220)));
+    let t437 = t435 * fma(-t429 * t431, t433, fma(-t423 * t426, t428, t67_f));
+    let t68_f = fma(-t388 * t421, t421, fma(t116, t292, fma(t26, t290, t23 * t288)));
+    let t438 = fma(
+        -t434 * t436,
+        t436,
+        fma(-t429 * t432, t432, fma(-t423 * t427, t427, t68_f)),
     );
-    let t606 = fma(
-        t66,
-        fma(-0.5 * t14, t585, 0.5 * t14 * t588),
-        fma(
-            t65,
-            fma(-0.5 * t13, t588, 0.5 * t13 * t585),
-            fma(t13, fma(0.5 * t65, t588, t82_f), t84_f),
-        ),
-    );
-    let t607 = t14 * t541;
-    let t608 = t13 * t542;
-    let t85_f = fma(t122, t519, fma(t119, t523, fma(t72, t522, t71 * t521)));
-    let t86_f = fma(0.5, t548, fma(0.5, t547, fma(-t121, t520, t85_f)));
-    let t87_f = fma(0.5, t561, fma(-0.5, t554, fma(0.5, t553, t86_f)));
-    let t88_f = fma(t120, t520, fma(t119, t525, fma(t72, t524, t71 * t522)));
-    let t89_f = fma(0.5, t550, fma(0.5, t549, fma(-t122, t518, t88_f)));
-    let t90_f = fma(-0.5, t562, fma(-0.5, t556, fma(0.5, t555, t89_f)));
-    let t91_f = fma(0.5, t559, fma(t72, t520, fma(-t119, t519, t120 * t517)));
-    let t92_f = fma(-0.5, t560, fma(t119, t518, fma(-t71, t520, t121 * t517)));
-    let t609 = fma(
-        t66,
-        fma(-0.5, t572, t92_f),
-        fma(
-            t65,
-            fma(0.5, t571, t91_f),
-            fma(
-                t13,
-                fma(-0.5, t568, fma(0.5, t567, t90_f)),
-                t14 * fma(-0.5, t566, fma(0.5, t565, t87_f)),
-            ),
-        ),
-    );
-    let t610 = t14 * t474;
-    let t611 = t13 * t475;
-    let t93_f = fma(t168, t452, fma(t165, t456, fma(t72, t455, t71 * t454)));
-    let t94_f = fma(0.5, t481, fma(0.5, t480, fma(-t167, t453, t93_f)));
-    let t95_f = fma(0.5, t496, fma(-0.5, t487, fma(0.5, t486, t94_f)));
-    let t612 = t14 * fma(-0.5, t501, fma(0.5, t500, t95_f));
-    let t96_f = fma(t166, t453, fma(t165, t458, fma(t72, t457, t71 * t455)));
-    let t97_f = fma(0.5, t483, fma(0.5, t482, fma(-t168, t451, t96_f)));
-    let t98_f = fma(-0.5, t497, fma(-0.5, t489, fma(0.5, t488, t97_f)));
-    let t613 = t13 * fma(-0.5, t503, fma(0.5, t502, t98_f));
-    let t614 = fma(t66, t512, fma(t65, t511, t612 + t613));
-    let t615 = t14 * t397;
-    let t616 = t13 * t398;
-    let t99_f = fma(t217, t374, fma(t214, t378, fma(t213, t377, t212 * t376)));
-    let t100_f = fma(0.5, t404, fma(0.5, t403, fma(-t216, t375, t99_f)));
-    let t101_f = fma(-0.5, t413, fma(0.5, t412, fma(0.5, t405, t100_f)));
-    let t102_f = fma(0.5, t430, fma(-0.5, t425, fma(0.5, t424, t101_f)));
-    let t617 = t14 * fma(-0.5, t431, t102_f);
-    let t103_f = fma(t215, t375, fma(t214, t380, fma(t213, t379, t212 * t377)));
-    let t104_f = fma(0.5, t407, fma(0.5, t406, fma(-t217, t373, t103_f)));
-    let t105_f = fma(-0.5, t415, fma(0.5, t414, fma(0.5, t408, t104_f)));
-    let t106_f = fma(0.5, t432, fma(-0.5, t427, fma(0.5, t426, t105_f)));
-    let t618 = t13 * fma(-0.5, t433, t106_f);
-    let t619 = fma(t66, t444, fma(t65, t443, t617 + t618));
-    let t620 = t14 * t315;
-    let t621 = t13 * t316;
-    let t622 = t14 * t360;
-    let t623 = t13 * t361;
-    let t624 = fma(t66, t364, fma(t65, t363, t622 + t623));
-    let t625 = t71 * t541;
-    let t626 = t72 * t542;
-    let t107_f = fma(-0.5, t554, fma(0.5, t553, fma(0.5, t548, 0.5 * t547)));
-    let t627 = t14 * fma(0.5, t566, fma(-0.5, t565, fma(-0.5, t561, t107_f)));
-    let t108_f = fma(-0.5, t556, fma(0.5, t555, fma(0.5, t550, 0.5 * t549)));
-    let t628 = t13 * fma(0.5, t568, fma(-0.5, t567, fma(0.5, t562, t108_f)));
-    let t109_f = fma(t75, t545, fma(t74, t544, fma(t73, t543, t625 + t626)));
-    let t629 = fma(t66, t576, fma(t65, t575, fma(t76, t546, t109_f) + t627 + t628));
-    let t110_f = fma(
-        t121,
-        t545,
-        fma(t120, t544, fma(t119, t543, t625 + t626 + t627 + t628)),
-    );
-    let t111_f = fma(t112, t576, fma(t111, t575, fma(t122, t546, t110_f)));
-    let t630 = fma(
-        t113,
-        fma(
-            0.5 * t13,
-            t538,
-            fma(-0.5 * t14, t539, fma(-0.5 * t13, t527, 0.5 * t14 * t528)),
-        ),
-        t111_f,
-    );
-    let t112_f = fma(-0.5, t494, fma(t71, t452, fma(-t72, t451, t168 * t450)));
-    let t631 = fma(
-        t113,
-        fma(-0.5, t509, fma(0.5, t508, fma(0.5, t495, t112_f))),
-        fma(t112, t512, fma(t111, t511, t612 + t613)),
-    );
-    let t632 = fma(t113, t445, fma(t112, t444, fma(t111, t443, t617 + t618)));
-    let t633 = fma(t113, t365, fma(t112, t364, fma(t111, t363, t622 + t623)));
-    let t634 = t71 * t474;
-    let t635 = t72 * t475;
-    let t113_f = fma(-0.5, t487, fma(0.5, t486, fma(0.5, t481, 0.5 * t480)));
-    let t636 = t14 * fma(0.5, t501, fma(-0.5, t500, fma(-0.5, t496, t113_f)));
-    let t114_f = fma(-0.5, t489, fma(0.5, t488, fma(0.5, t483, 0.5 * t482)));
-    let t637 = t13 * fma(0.5, t503, fma(-0.5, t502, fma(0.5, t497, t114_f)));
-    let t115_f = fma(t75, t478, fma(t74, t477, fma(t73, t476, t634 + t635)));
-    let t638 = fma(t66, t515, fma(t65, t514, fma(t76, t479, t115_f) + t636 + t637));
-    let t116_f = fma(
-        t121,
-        t478,
-        fma(t120, t477, fma(t119, t476, t634 + t635 + t636 + t637)),
-    );
-    let t117_f = fma(t112, t515, fma(t111, t514, fma(t122, t479, t116_f)));
-    let t639 = fma(t113, t516, t117_f);
-    let t118_f = fma(
-        t167,
-        t478,
-        fma(t166, t477, fma(t165, t476, t634 + t635 + t636 + t637)),
-    );
-    let t119_f = fma(t158, t515, fma(t157, t514, fma(t168, t479, t118_f)));
-    let t640 = fma(t159, t516, t119_f);
-    let t641 = fma(t159, t445, fma(t158, t444, fma(t157, t443, t617 + t618)));
-    let t642 = fma(t159, t365, fma(t158, t364, fma(t157, t363, t622 + t623)));
-    let t643 = t71 * t397;
-    let t644 = t72 * t398;
-    let t120_f = fma(0.5, t412, fma(0.5, t405, fma(0.5, t404, 0.5 * t403)));
-    let t121_f = fma(0.5, t425, fma(-0.5, t424, fma(-0.5, t413, t120_f)));
-    let t645 = t14 * fma(0.5, t431, fma(-0.5, t430, t121_f));
-    let t122_f = fma(0.5, t414, fma(0.5, t408, fma(0.5, t407, 0.5 * t406)));
-    let t123_f = fma(0.5, t427, fma(-0.5, t426, fma(-0.5, t415, t122_f)));
-    let t646 = t13 * fma(0.5, t433, fma(-0.5, t432, t123_f));
-    let t124_f = fma(t75, t401, fma(t74, t400, fma(t73, t399, t643 + t644)));
-    let t647 = fma(t66, t448, fma(t65, t447, fma(t76, t402, t124_f) + t645 + t646));
-    let t125_f = fma(
-        t121,
-        t401,
-        fma(t120, t400, fma(t119, t399, t643 + t644 + t645 + t646)),
-    );
-    let t126_f = fma(t112, t448, fma(t111, t447, fma(t122, t402, t125_f)));
-    let t648 = fma(t113, t449, t126_f);
-    let t127_f = fma(
-        t167,
-        t401,
-        fma(t166, t400, fma(t165, t399, t643 + t644 + t645 + t646)),
-    );
-    let t128_f = fma(t158, t448, fma(t157, t447, fma(t168, t402, t127_f)));
-    let t649 = fma(t159, t449, t128_f);
-    let t129_f = fma(t203, t363, fma(t39, t362, fma(t36, t361, t33 * t360)));
-    let t650 = fma(t205, t365, fma(t204, t364, t129_f));
-    let t651 = t71 * t315;
-    let t652 = t72 * t316;
-    let t653 = t14 * t366;
-    let t654 = t13 * t367;
-    let t130_f = fma(t75, t319, fma(t74, t318, fma(t73, t317, t651 + t652)));
-    let t655 = fma(t66, t370, fma(t65, t369, fma(t76, t320, t130_f) + t653 + t654));
-    let t131_f = fma(
-        t121,
-        t319,
-        fma(t120, t318, fma(t119, t317, t651 + t652 + t653 + t654)),
-    );
-    let t132_f = fma(t112, t370, fma(t111, t369, fma(t122, t320, t131_f)));
-    let t656 = fma(t113, t371, t132_f);
-    let t133_f = fma(
-        t167,
-        t319,
-        fma(t166, t318, fma(t165, t317, t651 + t652 + t653 + t654)),
-    );
-    let t134_f = fma(t158, t370, fma(t157, t369, fma(t168, t320, t133_f)));
-    let t657 = fma(t159, t371, t134_f);
-    let t135_f = fma(t215, t318, fma(t214, t317, fma(t213, t316, t212 * t315)));
-    let t136_f = fma(t33, t366, fma(t217, t320, fma(t216, t319, t135_f)));
-    let t137_f = fma(t203, t369, fma(t39, t368, fma(t36, t367, t136_f)));
-    let t658 = fma(t205, t371, fma(t204, t370, t137_f));
-    let t659 = 1.0 / t604;
-    let t660 = t591 * t659;
-    let t661 = t543 * t659;
-    let t662 = t476 * t659;
-    let t663 = t399 * t659;
-    let t664 = t317 * t659;
-    let t138_f = fma(t66, t593, fma(t65, t592, fma(t13, t590, t14 * t589)));
-    let t665 = fma(-t604 * t660, t660, t138_f);
-    let t666 = 1.0 / t665;
-    let t667 = t666
-        * fma(-t604 * t660, t661, fma(t66, t545, fma(t65, t544, t607 + t608)));
-    let t668 = t666
-        * fma(-t604 * t660, t662, fma(t66, t478, fma(t65, t477, t610 + t611)));
-    let t669 = t666
-        * fma(-t604 * t660, t663, fma(t66, t401, fma(t65, t400, t615 + t616)));
-    let t670 = t666
-        * fma(-t604 * t660, t664, fma(t66, t319, fma(t65, t318, t620 + t621)));
-    let t139_f = fma(t113, t546, fma(t112, t545, fma(t111, t544, t607 + t608)));
-    let t671 = fma(-t665 * t667, t667, fma(-t604 * t661, t661, t139_f));
-    let t672 = 1.0 / t671;
-    let t140_f = fma(t113, t479, fma(t112, t478, fma(t111, t477, t610 + t611)));
-    let t673 = t672 * fma(-t665 * t667, t668, fma(-t604 * t661, t662, t140_f));
-    let t141_f = fma(t113, t402, fma(t112, t401, fma(t111, t400, t615 + t616)));
-    let t674 = t672 * fma(-t665 * t667, t669, fma(-t604 * t661, t663, t141_f));
-    let t142_f = fma(t113, t320, fma(t112, t319, fma(t111, t318, t620 + t621)));
-    let t675 = t672 * fma(-t665 * t667, t670, fma(-t604 * t661, t664, t142_f));
-    let t143_f = fma(t159, t479, fma(t158, t478, fma(t157, t477, t610 + t611)));
-    let t676 = fma(
-        -t671 * t673,
-        t673,
-        fma(-t665 * t668, t668, fma(-t604 * t662, t662, t143_f)),
-    );
-    let t677 = 1.0 / t676;
-    let t144_f = fma(t159, t402, fma(t158, t401, fma(t157, t400, t615 + t616)));
-    let t678 = t677
+    let t439 = 1.0 / t438;
+    let t69_f = fma(-t388 * t421, t422, fma(t116, t223, fma(t26, t221, t23 * t219)));
+    let t440 = t439
         * fma(
-            -t671 * t673,
-            t674,
-            fma(-t665 * t668, t669, fma(-t604 * t662, t663, t144_f)),
+            -t434 * t436,
+            t437,
+            fma(-t429 * t432, t433, fma(-t423 * t427, t428, t69_f)),
         );
-    let t145_f = fma(t159, t320, fma(t158, t319, fma(t157, t318, t620 + t621)));
-    let t679 = t677
-        * fma(
-            -t671 * t673,
-            t675,
-            fma(-t665 * t668, t670, fma(-t604 * t662, t664, t145_f)),
-        );
-    let t146_f = fma(t203, t400, fma(t39, t399, fma(t36, t398, t33 * t397)));
-    let t147_f = fma(-t604 * t663, t663, fma(t205, t402, fma(t204, t401, t146_f)));
-    let t680 = fma(
-        -t676 * t678,
-        t678,
-        fma(-t671 * t674, t674, fma(-t665 * t669, t669, t147_f)),
+    let t70_f = fma(
+        -t423 * t428,
+        t428,
+        fma(-t388 * t422, t422, fma(p.m6, t9 + t10, p.i6xx)),
     );
-    let t681 = 1.0 / t680;
-    let t148_f = fma(t203, t318, fma(t39, t317, fma(t36, t316, t33 * t315)));
-    let t149_f = fma(-t604 * t663, t664, fma(t205, t320, fma(t204, t319, t148_f)));
-    let t682 = t681
-        * fma(
-            -t676 * t678,
-            t679,
-            fma(-t671 * t674, t675, fma(-t665 * t669, t670, t149_f)),
-        );
-    let t150_f = fma(
-        -t665 * t670,
-        t670,
-        fma(-t604 * t664, t664, fma(p.m6, t11 + t12, p.i6xx)),
-    );
-    let t683 = 1.0
+    let t441 = 1.0
         / fma(
-            -t680 * t682,
-            t682,
-            fma(-t676 * t679, t679, fma(-t671 * t675, t675, t150_f)),
+            -t438 * t440,
+            t440,
+            fma(-t434 * t437, t437, fma(-t429 * t433, t433, t70_f)),
         );
-    let t684 = 1.0 / p.r_weight[0];
-    let t685 = 1.0 / p.r_weight[1];
-    let t686 = 1.0 / p.r_weight[2];
-    let t687 = 1.0 / p.r_weight[3];
-    let t688 = 1.0 / p.r_weight[4];
-    let t689 = 1.0 / p.r_weight[5];
-    let t690 = fma(-s1_7, t660, s1_8);
-    let t691 = fma(-t667, t690, fma(-s1_7, t661, s1_9));
-    let t692 = fma(-t673, t691, fma(-t668, t690, fma(-s1_7, t662, s1_10)));
-    let t151_f = fma(-t674, t691, fma(-t669, t690, fma(-s1_7, t663, s1_11)));
-    let t693 = fma(-t678, t692, t151_f);
-    let t152_f = fma(-t675, t691, fma(-t670, t690, fma(-s1_7, t664, s1_12)));
-    let t694 = t683 * fma(-t682, t693, fma(-t679, t692, t152_f));
-    let t695 = fma(-t682, t694, t681 * t693);
-    let t696 = fma(-t679, t694, fma(-t678, t695, t677 * t692));
-    let t697 = fma(-t675, t694, fma(-t674, t695, fma(-t673, t696, t672 * t691)));
-    let t153_f = fma(-t669, t695, fma(-t668, t696, fma(-t667, t697, t666 * t690)));
-    let t698 = fma(-t670, t694, t153_f);
-    let t154_f = fma(-t662, t696, fma(-t661, t697, fma(-t660, t698, s1_7 * t659)));
-    let t699 = fma(-t664, t694, fma(-t663, t695, t154_f));
-    let t700 = fma(-s2_7, t660, s2_8);
-    let t701 = fma(-t667, t700, fma(-s2_7, t661, s2_9));
-    let t702 = fma(-t673, t701, fma(-t668, t700, fma(-s2_7, t662, s2_10)));
-    let t155_f = fma(-t674, t701, fma(-t669, t700, fma(-s2_7, t663, s2_11)));
-    let t703 = fma(-t678, t702, t155_f);
-    let t156_f = fma(-t675, t701, fma(-t670, t700, fma(-s2_7, t664, s2_12)));
-    let t704 = t683 * fma(-t682, t703, fma(-t679, t702, t156_f));
-    let t705 = fma(-t682, t704, t681 * t703);
-    let t706 = fma(-t679, t704, fma(-t678, t705, t677 * t702));
-    let t707 = fma(-t675, t704, fma(-t674, t705, fma(-t673, t706, t672 * t701)));
-    let t157_f = fma(-t669, t705, fma(-t668, t706, fma(-t667, t707, t666 * t700)));
-    let t708 = fma(-t670, t704, t157_f);
-    let t158_f = fma(-t662, t706, fma(-t661, t707, fma(-t660, t708, s2_7 * t659)));
-    let t709 = fma(-t664, t704, fma(-t663, t705, t158_f));
-    let t710 = fma(-s3_7, t660, s3_8);
-    let t711 = fma(-t667, t710, fma(-s3_7, t661, s3_9));
-    let t712 = fma(-t673, t711, fma(-t668, t710, fma(-s3_7, t662, s3_10)));
-    let t159_f = fma(-t674, t711, fma(-t669, t710, fma(-s3_7, t663, s3_11)));
-    let t713 = fma(-t678, t712, t159_f);
-    let t160_f = fma(-t675, t711, fma(-t670, t710, fma(-s3_7, t664, s3_12)));
-    let t714 = t683 * fma(-t682, t713, fma(-t679, t712, t160_f));
-    let t715 = fma(-t682, t714, t681 * t713);
-    let t716 = fma(-t679, t714, fma(-t678, t715, t677 * t712));
-    let t717 = fma(-t675, t714, fma(-t674, t715, fma(-t673, t716, t672 * t711)));
-    let t161_f = fma(-t669, t715, fma(-t668, t716, fma(-t667, t717, t666 * t710)));
-    let t718 = fma(-t670, t714, t161_f);
-    let t162_f = fma(-t662, t716, fma(-t661, t717, fma(-t660, t718, s3_7 * t659)));
-    let t719 = fma(-t664, t714, fma(-t663, t715, t162_f));
-    let t720 = fma(-s4_7, t660, s4_8);
-    let t721 = fma(-t667, t720, fma(-s4_7, t661, s4_9));
-    let t722 = fma(-t673, t721, fma(-t668, t720, fma(-s4_7, t662, s4_10)));
-    let t163_f = fma(-t674, t721, fma(-t669, t720, fma(-s4_7, t663, s4_11)));
-    let t723 = fma(-t678, t722, t163_f);
-    let t164_f = fma(-t675, t721, fma(-t670, t720, fma(-s4_7, t664, s4_12)));
-    let t724 = t683 * fma(-t682, t723, fma(-t679, t722, t164_f));
-    let t725 = fma(-t682, t724, t681 * t723);
-    let t726 = fma(-t679, t724, fma(-t678, t725, t677 * t722));
-    let t727 = fma(-t675, t724, fma(-t674, t725, fma(-t673, t726, t672 * t721)));
-    let t165_f = fma(-t669, t725, fma(-t668, t726, fma(-t667, t727, t666 * t720)));
-    let t728 = fma(-t670, t724, t165_f);
-    let t166_f = fma(-t662, t726, fma(-t661, t727, fma(-t660, t728, s4_7 * t659)));
-    let t729 = fma(-t664, t724, fma(-t663, t725, t166_f));
-    let t730 = fma(-s5_7, t660, s5_8);
-    let t731 = fma(-t667, t730, fma(-s5_7, t661, s5_9));
-    let t732 = fma(-t673, t731, fma(-t668, t730, fma(-s5_7, t662, s5_10)));
-    let t167_f = fma(-t674, t731, fma(-t669, t730, fma(-s5_7, t663, s5_11)));
-    let t733 = fma(-t678, t732, t167_f);
-    let t168_f = fma(-t675, t731, fma(-t670, t730, fma(-s5_7, t664, s5_12)));
-    let t734 = t683 * fma(-t682, t733, fma(-t679, t732, t168_f));
-    let t735 = fma(-t682, t734, t681 * t733);
-    let t736 = fma(-t679, t734, fma(-t678, t735, t677 * t732));
-    let t737 = fma(-t675, t734, fma(-t674, t735, fma(-t673, t736, t672 * t731)));
-    let t169_f = fma(-t669, t735, fma(-t668, t736, fma(-t667, t737, t666 * t730)));
-    let t738 = fma(-t670, t734, t169_f);
-    let t170_f = fma(-t662, t736, fma(-t661, t737, fma(-t660, t738, s5_7 * t659)));
-    let t739 = fma(-t664, t734, fma(-t663, t735, t170_f));
-    let t740 = fma(-s6_7, t660, s6_8);
-    let t741 = fma(-t667, t740, fma(-s6_7, t661, s6_9));
-    let t742 = fma(-t673, t741, fma(-t668, t740, fma(-s6_7, t662, s6_10)));
-    let t171_f = fma(-t674, t741, fma(-t669, t740, fma(-s6_7, t663, s6_11)));
-    let t743 = fma(-t678, t742, t171_f);
-    let t172_f = fma(-t675, t741, fma(-t670, t740, fma(-s6_7, t664, s6_12)));
-    let t744 = t683 * fma(-t682, t743, fma(-t679, t742, t172_f));
-    let t745 = fma(-t682, t744, t681 * t743);
-    let t746 = fma(-t679, t744, fma(-t678, t745, t677 * t742));
-    let t747 = fma(-t675, t744, fma(-t674, t745, fma(-t673, t746, t672 * t741)));
-    let t173_f = fma(-t669, t745, fma(-t668, t746, fma(-t667, t747, t666 * t740)));
-    let t748 = fma(-t670, t744, t173_f);
-    let t174_f = fma(-t662, t746, fma(-t661, t747, fma(-t660, t748, s6_7 * t659)));
-    let t749 = fma(-t664, t744, fma(-t663, t745, t174_f));
-    let t750 = fma(-s7_7, t660, s7_8);
-    let t751 = fma(-t667, t750, fma(-s7_7, t661, s7_9));
-    let t752 = fma(-t673, t751, fma(-t668, t750, fma(-s7_7, t662, s7_10)));
-    let t175_f = fma(-t674, t751, fma(-t669, t750, fma(-s7_7, t663, s7_11)));
-    let t753 = fma(-t678, t752, t175_f);
-    let t176_f = fma(-t675, t751, fma(-t670, t750, fma(-s7_7, t664, s7_12)));
-    let t754 = t683 * fma(-t682, t753, fma(-t679, t752, t176_f));
-    let t755 = fma(-t682, t754, t681 * t753);
-    let t756 = fma(-t679, t754, fma(-t678, t755, t677 * t752));
-    let t757 = fma(-t675, t754, fma(-t674, t755, fma(-t673, t756, t672 * t751)));
-    let t177_f = fma(-t669, t755, fma(-t668, t756, fma(-t667, t757, t666 * t750)));
-    let t758 = fma(-t670, t754, t177_f);
-    let t178_f = fma(-t662, t756, fma(-t661, t757, fma(-t660, t758, s7_7 * t659)));
-    let t759 = fma(-t664, t754, fma(-t663, t755, t178_f));
-    let t760 = fma(-s7_8, t660, s8_8);
-    let t761 = fma(-t667, t760, fma(-s7_8, t661, s8_9));
-    let t762 = fma(-t673, t761, fma(-t668, t760, fma(-s7_8, t662, s8_10)));
-    let t179_f = fma(-t674, t761, fma(-t669, t760, fma(-s7_8, t663, s8_11)));
-    let t763 = fma(-t678, t762, t179_f);
-    let t180_f = fma(-t675, t761, fma(-t670, t760, fma(-s7_8, t664, s8_12)));
-    let t764 = t683 * fma(-t682, t763, fma(-t679, t762, t180_f));
-    let t765 = fma(-t682, t764, t681 * t763);
-    let t766 = fma(-t679, t764, fma(-t678, t765, t677 * t762));
-    let t767 = fma(-t675, t764, fma(-t674, t765, fma(-t673, t766, t672 * t761)));
-    let t181_f = fma(-t669, t765, fma(-t668, t766, fma(-t667, t767, t666 * t760)));
-    let t768 = fma(-t670, t764, t181_f);
-    let t182_f = fma(-t662, t766, fma(-t661, t767, fma(-t660, t768, s7_8 * t659)));
-    let t769 = fma(-t664, t764, fma(-t663, t765, t182_f));
-    let t770 = fma(-s7_9, t660, s8_9);
-    let t771 = fma(-t667, t770, fma(-s7_9, t661, s9_9));
-    let t772 = fma(-t673, t771, fma(-t668, t770, fma(-s7_9, t662, s9_10)));
-    let t183_f = fma(-t674, t771, fma(-t669, t770, fma(-s7_9, t663, s9_11)));
-    let t773 = fma(-t678, t772, t183_f);
-    let t184_f = fma(-t675, t771, fma(-t670, t770, fma(-s7_9, t664, s9_12)));
-    let t774 = t683 * fma(-t682, t773, fma(-t679, t772, t184_f));
-    let t775 = fma(-t682, t774, t681 * t773);
-    let t776 = fma(-t679, t774, fma(-t678, t775, t677 * t772));
-    let t777 = fma(-t675, t774, fma(-t674, t775, fma(-t673, t776, t672 * t771)));
-    let t185_f = fma(-t669, t775, fma(-t668, t776, fma(-t667, t777, t666 * t770)));
-    let t778 = fma(-t670, t774, t185_f);
-    let t186_f = fma(-t662, t776, fma(-t661, t777, fma(-t660, t778, s7_9 * t659)));
-    let t779 = fma(-t664, t774, fma(-t663, t775, t186_f));
-    let t780 = fma(-s7_10, t660, s8_10);
-    let t781 = fma(-t667, t780, fma(-s7_10, t661, s9_10));
-    let t782 = fma(-t673, t781, fma(-t668, t780, fma(-s7_10, t662, s10_10)));
-    let t187_f = fma(-t674, t781, fma(-t669, t780, fma(-s7_10, t663, s10_11)));
-    let t783 = fma(-t678, t782, t187_f);
-    let t188_f = fma(-t675, t781, fma(-t670, t780, fma(-s7_10, t664, s10_12)));
-    let t784 = t683 * fma(-t682, t783, fma(-t679, t782, t188_f));
-    let t785 = fma(-t682, t784, t681 * t783);
-    let t786 = fma(-t679, t784, fma(-t678, t785, t677 * t782));
-    let t787 = fma(-t675, t784, fma(-t674, t785, fma(-t673, t786, t672 * t781)));
-    let t189_f = fma(-t669, t785, fma(-t668, t786, fma(-t667, t787, t666 * t780)));
-    let t788 = fma(-t670, t784, t189_f);
-    let t190_f = fma(-t662, t786, fma(-t661, t787, fma(-t660, t788, s7_10 * t659)));
-    let t789 = fma(-t664, t784, fma(-t663, t785, t190_f));
-    let t790 = fma(-s7_11, t660, s8_11);
-    let t791 = fma(-t667, t790, fma(-s7_11, t661, s9_11));
-    let t792 = fma(-t673, t791, fma(-t668, t790, fma(-s7_11, t662, s10_11)));
-    let t191_f = fma(-t674, t791, fma(-t669, t790, fma(-s7_11, t663, s11_11)));
-    let t793 = fma(-t678, t792, t191_f);
-    let t192_f = fma(-t675, t791, fma(-t670, t790, fma(-s7_11, t664, s11_12)));
-    let t794 = t683 * fma(-t682, t793, fma(-t679, t792, t192_f));
-    let t795 = fma(-t682, t794, t681 * t793);
-    let t796 = fma(-t679, t794, fma(-t678, t795, t677 * t792));
-    let t797 = fma(-t675, t794, fma(-t674, t795, fma(-t673, t796, t672 * t791)));
-    let t193_f = fma(-t669, t795, fma(-t668, t796, fma(-t667, t797, t666 * t790)));
-    let t798 = fma(-t670, t794, t193_f);
-    let t194_f = fma(-t662, t796, fma(-t661, t797, fma(-t660, t798, s7_11 * t659)));
-    let t799 = fma(-t664, t794, fma(-t663, t795, t194_f));
-    let t800 = fma(-s7_12, t660, s8_12);
-    let t801 = fma(-t667, t800, fma(-s7_12, t661, s9_12));
-    let t802 = fma(-t673, t801, fma(-t668, t800, fma(-s7_12, t662, s10_12)));
-    let t195_f = fma(-t674, t801, fma(-t669, t800, fma(-s7_12, t663, s11_12)));
-    let t803 = fma(-t678, t802, t195_f);
-    let t196_f = fma(-t675, t801, fma(-t670, t800, fma(-s7_12, t664, s12_12)));
-    let t804 = t683 * fma(-t682, t803, fma(-t679, t802, t196_f));
-    let t805 = fma(-t682, t804, t681 * t803);
-    let t806 = fma(-t679, t804, fma(-t678, t805, t677 * t802));
-    let t807 = fma(-t675, t804, fma(-t674, t805, fma(-t673, t806, t672 * t801)));
-    let t197_f = fma(-t669, t805, fma(-t668, t806, fma(-t667, t807, t666 * t800)));
-    let t808 = fma(-t670, t804, t197_f);
-    let t198_f = fma(-t662, t806, fma(-t661, t807, fma(-t660, t808, s7_12 * t659)));
-    let t809 = fma(-t664, t804, fma(-t663, t805, t198_f));
+    let t442 = 1.0 / p.r_weight[0];
+    let t443 = 1.0 / p.r_weight[1];
+    let t444 = 1.0 / p.r_weight[2];
+    let t445 = 1.0 / p.r_weight[3];
+    let t446 = 1.0 / p.r_weight[4];
+    let t447 = 1.0 / p.r_weight[5];
+    let t448 = fma(-s1_7, t418, s1_8);
+    let t449 = fma(-t425, t448, fma(-s1_7, t419, s1_9));
+    let t450 = fma(-t431, t449, fma(-t426, t448, fma(-s1_7, t420, s1_10)));
+    let t71_f = fma(-t432, t449, fma(-t427, t448, fma(-s1_7, t421, s1_11)));
+    let t451 = fma(-t436, t450, t71_f);
+    let t72_f = fma(-t433, t449, fma(-t428, t448, fma(-s1_7, t422, s1_12)));
+    let t452 = t441 * fma(-t440, t451, fma(-t437, t450, t72_f));
+    let t453 = fma(-t440, t452, t439 * t451);
+    let t454 = fma(-t437, t452, fma(-t436, t453, t435 * t450));
+    let t455 = fma(-t433, t452, fma(-t432, t453, fma(-t431, t454, t430 * t449)));
+    let t73_f = fma(-t427, t453, fma(-t426, t454, fma(-t425, t455, t424 * t448)));
+    let t456 = fma(-t428, t452, t73_f);
+    let t74_f = fma(-t420, t454, fma(-t419, t455, fma(-t418, t456, s1_7 * t417)));
+    let t457 = fma(-t422, t452, fma(-t421, t453, t74_f));
+    let t458 = fma(-s2_7, t418, s2_8);
+    let t459 = fma(-t425, t458, fma(-s2_7, t419, s2_9));
+    let t460 = fma(-t431, t459, fma(-t426, t458, fma(-s2_7, t420, s2_10)));
+    let t75_f = fma(-t432, t459, fma(-t427, t458, fma(-s2_7, t421, s2_11)));
+    let t461 = fma(-t436, t460, t75_f);
+    let t76_f = fma(-t433, t459, fma(-t428, t458, fma(-s2_7, t422, s2_12)));
+    let t462 = t441 * fma(-t440, t461, fma(-t437, t460, t76_f));
+    let t463 = fma(-t440, t462, t439 * t461);
+    let t464 = fma(-t437, t462, fma(-t436, t463, t435 * t460));
+    let t465 = fma(-t433, t462, fma(-t432, t463, fma(-t431, t464, t430 * t459)));
+    let t77_f = fma(-t427, t463, fma(-t426, t464, fma(-t425, t465, t424 * t458)));
+    let t466 = fma(-t428, t462, t77_f);
+    let t78_f = fma(-t420, t464, fma(-t419, t465, fma(-t418, t466, s2_7 * t417)));
+    let t467 = fma(-t422, t462, fma(-t421, t463, t78_f));
+    let t468 = fma(-s3_7, t418, s3_8);
+    let t469 = fma(-t425, t468, fma(-s3_7, t419, s3_9));
+    let t470 = fma(-t431, t469, fma(-t426, t468, fma(-s3_7, t420, s3_10)));
+    let t79_f = fma(-t432, t469, fma(-t427, t468, fma(-s3_7, t421, s3_11)));
+    let t471 = fma(-t436, t470, t79_f);
+    let t80_f = fma(-t433, t469, fma(-t428, t468, fma(-s3_7, t422, s3_12)));
+    let t472 = t441 * fma(-t440, t471, fma(-t437, t470, t80_f));
+    let t473 = fma(-t440, t472, t439 * t471);
+    let t474 = fma(-t437, t472, fma(-t436, t473, t435 * t470));
+    let t475 = fma(-t433, t472, fma(-t432, t473, fma(-t431, t474, t430 * t469)));
+    let t81_f = fma(-t427, t473, fma(-t426, t474, fma(-t425, t475, t424 * t468)));
+    let t476 = fma(-t428, t472, t81_f);
+    let t82_f = fma(-t420, t474, fma(-t419, t475, fma(-t418, t476, s3_7 * t417)));
+    let t477 = fma(-t422, t472, fma(-t421, t473, t82_f));
+    let t478 = fma(-s4_7, t418, s4_8);
+    let t479 = fma(-t425, t478, fma(-s4_7, t419, s4_9));
+    let t480 = fma(-t431, t479, fma(-t426, t478, fma(-s4_7, t420, s4_10)));
+    let t83_f = fma(-t432, t479, fma(-t427, t478, fma(-s4_7, t421, s4_11)));
+    let t481 = fma(-t436, t480, t83_f);
+    let t84_f = fma(-t433, t479, fma(-t428, t478, fma(-s4_7, t422, s4_12)));
+    let t482 = t441 * fma(-t440, t481, fma(-t437, t480, t84_f));
+    let t483 = fma(-t440, t482, t439 * t481);
+    let t484 = fma(-t437, t482, fma(-t436, t483, t435 * t480));
+    let t485 = fma(-t433, t482, fma(-t432, t483, fma(-t431, t484, t430 * t479)));
+    let t85_f = fma(-t427, t483, fma(-t426, t484, fma(-t425, t485, t424 * t478)));
+    let t486 = fma(-t428, t482, t85_f);
+    let t86_f = fma(-t420, t484, fma(-t419, t485, fma(-t418, t486, s4_7 * t417)));
+    let t487 = fma(-t422, t482, fma(-t421, t483, t86_f));
+    let t488 = fma(-s5_7, t418, s5_8);
+    let t489 = fma(-t425, t488, fma(-s5_7, t419, s5_9));
+    let t490 = fma(-t431, t489, fma(-t426, t488, fma(-s5_7, t420, s5_10)));
+    let t87_f = fma(-t432, t489, fma(-t427, t488, fma(-s5_7, t421, s5_11)));
+    let t491 = fma(-t436, t490, t87_f);
+    let t88_f = fma(-t433, t489, fma(-t428, t488, fma(-s5_7, t422, s5_12)));
+    let t492 = t441 * fma(-t440, t491, fma(-t437, t490, t88_f));
+    let t493 = fma(-t440, t492, t439 * t491);
+    let t494 = fma(-t437, t492, fma(-t436, t493, t435 * t490));
+    let t495 = fma(-t433, t492, fma(-t432, t493, fma(-t431, t494, t430 * t489)));
+    let t89_f = fma(-t427, t493, fma(-t426, t494, fma(-t425, t495, t424 * t488)));
+    let t496 = fma(-t428, t492, t89_f);
+    let t90_f = fma(-t420, t494, fma(-t419, t495, fma(-t418, t496, s5_7 * t417)));
+    let t497 = fma(-t422, t492, fma(-t421, t493, t90_f));
+    let t498 = fma(-s6_7, t418, s6_8);
+    let t499 = fma(-t425, t498, fma(-s6_7, t419, s6_9));
+    let t500 = fma(-t431, t499, fma(-t426, t498, fma(-s6_7, t420, s6_10)));
+    let t91_f = fma(-t432, t499, fma(-t427, t498, fma(-s6_7, t421, s6_11)));
+    let t501 = fma(-t436, t500, t91_f);
+    let t92_f = fma(-t433, t499, fma(-t428, t498, fma(-s6_7, t422, s6_12)));
+    let t502 = t441 * fma(-t440, t501, fma(-t437, t500, t92_f));
+    let t503 = fma(-t440, t502, t439 * t501);
+    let t504 = fma(-t437, t502, fma(-t436, t503, t435 * t500));
+    let t505 = fma(-t433, t502, fma(-t432, t503, fma(-t431, t504, t430 * t499)));
+    let t93_f = fma(-t427, t503, fma(-t426, t504, fma(-t425, t505, t424 * t498)));
+    let t506 = fma(-t428, t502, t93_f);
+    let t94_f = fma(-t420, t504, fma(-t419, t505, fma(-t418, t506, s6_7 * t417)));
+    let t507 = fma(-t422, t502, fma(-t421, t503, t94_f));
+    let t508 = fma(-s7_7, t418, s7_8);
+    let t509 = fma(-t425, t508, fma(-s7_7, t419, s7_9));
+    let t510 = fma(-t431, t509, fma(-t426, t508, fma(-s7_7, t420, s7_10)));
+    let t95_f = fma(-t432, t509, fma(-t427, t508, fma(-s7_7, t421, s7_11)));
+    let t511 = fma(-t436, t510, t95_f);
+    let t96_f = fma(-t433, t509, fma(-t428, t508, fma(-s7_7, t422, s7_12)));
+    let t512 = t441 * fma(-t440, t511, fma(-t437, t510, t96_f));
+    let t513 = fma(-t440, t512, t439 * t511);
+    let t514 = fma(-t437, t512, fma(-t436, t513, t435 * t510));
+    let t515 = fma(-t433, t512, fma(-t432, t513, fma(-t431, t514, t430 * t509)));
+    let t97_f = fma(-t427, t513, fma(-t426, t514, fma(-t425, t515, t424 * t508)));
+    let t516 = fma(-t428, t512, t97_f);
+    let t98_f = fma(-t420, t514, fma(-t419, t515, fma(-t418, t516, s7_7 * t417)));
+    let t517 = fma(-t422, t512, fma(-t421, t513, t98_f));
+    let t518 = fma(-s7_8, t418, s8_8);
+    let t519 = fma(-t425, t518, fma(-s7_8, t419, s8_9));
+    let t520 = fma(-t431, t519, fma(-t426, t518, fma(-s7_8, t420, s8_10)));
+    let t99_f = fma(-t432, t519, fma(-t427, t518, fma(-s7_8, t421, s8_11)));
+    let t521 = fma(-t436, t520, t99_f);
+    let t100_f = fma(-t433, t519, fma(-t428, t518, fma(-s7_8, t422, s8_12)));
+    let t522 = t441 * fma(-t440, t521, fma(-t437, t520, t100_f));
+    let t523 = fma(-t440, t522, t439 * t521);
+    let t524 = fma(-t437, t522, fma(-t436, t523, t435 * t520));
+    let t525 = fma(-t433, t522, fma(-t432, t523, fma(-t431, t524, t430 * t519)));
+    let t101_f = fma(-t427, t523, fma(-t426, t524, fma(-t425, t525, t424 * t518)));
+    let t526 = fma(-t428, t522, t101_f);
+    let t102_f = fma(-t420, t524, fma(-t419, t525, fma(-t418, t526, s7_8 * t417)));
+    let t527 = fma(-t422, t522, fma(-t421, t523, t102_f));
+    let t528 = fma(-s7_9, t418, s8_9);
+    let t529 = fma(-t425, t528, fma(-s7_9, t419, s9_9));
+    let t530 = fma(-t431, t529, fma(-t426, t528, fma(-s7_9, t420, s9_10)));
+    let t103_f = fma(-t432, t529, fma(-t427, t528, fma(-s7_9, t421, s9_11)));
+    let t531 = fma(-t436, t530, t103_f);
+    let t104_f = fma(-t433, t529, fma(-t428, t528, fma(-s7_9, t422, s9_12)));
+    let t532 = t441 * fma(-t440, t531, fma(-t437, t530, t104_f));
+    let t533 = fma(-t440, t532, t439 * t531);
+    let t534 = fma(-t437, t532, fma(-t436, t533, t435 * t530));
+    let t535 = fma(-t433, t532, fma(-t432, t533, fma(-t431, t534, t430 * t529)));
+    let t105_f = fma(-t427, t533, fma(-t426, t534, fma(-t425, t535, t424 * t528)));
+    let t536 = fma(-t428, t532, t105_f);
+    let t106_f = fma(-t420, t534, fma(-t419, t535, fma(-t418, t536, s7_9 * t417)));
+    let t537 = fma(-t422, t532, fma(-t421, t533, t106_f));
+    let t538 = fma(-s7_10, t418, s8_10);
+    let t539 = fma(-t425, t538, fma(-s7_10, t419, s9_10));
+    let t540 = fma(-t431, t539, fma(-t426, t538, fma(-s7_10, t420, s10_10)));
+    let t107_f = fma(-t432, t539, fma(-t427, t538, fma(-s7_10, t421, s10_11)));
+    let t541 = fma(-t436, t540, t107_f);
+    let t108_f = fma(-t433, t539, fma(-t428, t538, fma(-s7_10, t422, s10_12)));
+    let t542 = t441 * fma(-t440, t541, fma(-t437, t540, t108_f));
+    let t543 = fma(-t440, t542, t439 * t541);
+    let t544 = fma(-t437, t542, fma(-t436, t543, t435 * t540));
+    let t545 = fma(-t433, t542, fma(-t432, t543, fma(-t431, t544, t430 * t539)));
+    let t109_f = fma(-t427, t543, fma(-t426, t544, fma(-t425, t545, t424 * t538)));
+    let t546 = fma(-t428, t542, t109_f);
+    let t110_f = fma(-t420, t544, fma(-t419, t545, fma(-t418, t546, s7_10 * t417)));
+    let t547 = fma(-t422, t542, fma(-t421, t543, t110_f));
+    let t548 = fma(-s7_11, t418, s8_11);
+    let t549 = fma(-t425, t548, fma(-s7_11, t419, s9_11));
+    let t550 = fma(-t431, t549, fma(-t426, t548, fma(-s7_11, t420, s10_11)));
+    let t111_f = fma(-t432, t549, fma(-t427, t548, fma(-s7_11, t421, s11_11)));
+    let t551 = fma(-t436, t550, t111_f);
+    let t112_f = fma(-t433, t549, fma(-t428, t548, fma(-s7_11, t422, s11_12)));
+    let t552 = t441 * fma(-t440, t551, fma(-t437, t550, t112_f));
+    let t553 = fma(-t440, t552, t439 * t551);
+    let t554 = fma(-t437, t552, fma(-t436, t553, t435 * t550));
+    let t555 = fma(-t433, t552, fma(-t432, t553, fma(-t431, t554, t430 * t549)));
+    let t113_f = fma(-t427, t553, fma(-t426, t554, fma(-t425, t555, t424 * t548)));
+    let t556 = fma(-t428, t552, t113_f);
+    let t114_f = fma(-t420, t554, fma(-t419, t555, fma(-t418, t556, s7_11 * t417)));
+    let t557 = fma(-t422, t552, fma(-t421, t553, t114_f));
+    let t558 = fma(-s7_12, t418, s8_12);
+    let t559 = fma(-t425, t558, fma(-s7_12, t419, s9_12));
+    let t560 = fma(-t431, t559, fma(-t426, t558, fma(-s7_12, t420, s10_12)));
+    let t115_f = fma(-t432, t559, fma(-t427, t558, fma(-s7_12, t421, s11_12)));
+    let t561 = fma(-t436, t560, t115_f);
+    let t116_f = fma(-t433, t559, fma(-t428, t558, fma(-s7_12, t422, s12_12)));
+    let t562 = t441 * fma(-t440, t561, fma(-t437, t560, t116_f));
+    let t563 = fma(-t440, t562, t439 * t561);
+    let t564 = fma(-t437, t562, fma(-t436, t563, t435 * t560));
+    let t565 = fma(-t433, t562, fma(-t432, t563, fma(-t431, t564, t430 * t559)));
+    let t117_f = fma(-t427, t563, fma(-t426, t564, fma(-t425, t565, t424 * t558)));
+    let t566 = fma(-t428, t562, t117_f);
+    let t118_f = fma(-t420, t564, fma(-t419, t565, fma(-t418, t566, s7_12 * t417)));
+    let t567 = fma(-t422, t562, fma(-t421, t563, t118_f));
+    let t119_f = fma(
+        t444 * t455,
+        t455,
+        fma(t443 * t456, t456, fma(t442 * t457, t457, -p.q_weight[0])),
+    );
+    let t120_f = fma(
+        t445 * t454,
+        t464,
+        fma(t444 * t455, t465, fma(t443 * t456, t466, t442 * t457 * t467)),
+    );
+    let t121_f = fma(
+        t445 * t454,
+        t474,
+        fma(t444 * t455, t475, fma(t443 * t456, t476, t442 * t457 * t477)),
+    );
+    let t122_f = fma(
+        t445 * t454,
+        t484,
+        fma(t444 * t455, t485, fma(t443 * t456, t486, t442 * t457 * t487)),
+    );
+    let t123_f = fma(
+        t445 * t454,
+        t494,
+        fma(t444 * t455, t495, fma(t443 * t456, t496, t442 * t457 * t497)),
+    );
+    let t124_f = fma(
+        t445 * t454,
+        t504,
+        fma(t444 * t455, t505, fma(t443 * t456, t506, t442 * t457 * t507)),
+    );
+    let t125_f = fma(t376, t455, fma(t387, t456, fma(t389, t457, -s1_1)));
+    let t126_f = fma(t269, t452, fma(t312, t453, fma(t345, t454, t125_f)));
+    let t127_f = fma(
+        t444 * t455,
+        t515,
+        fma(t443 * t456, t516, fma(t442 * t457, t517, t126_f)),
+    );
+    let t128_f = fma(t396, t455, fma(t390, t456, fma(t386, t457, -s1_2)));
+    let t129_f = fma(t413, t452, fma(t408, t453, fma(t402, t454, t128_f)));
+    let t130_f = fma(
+        t444 * t455,
+        t525,
+        fma(t443 * t456, t526, fma(t442 * t457, t527, t129_f)),
+    );
+    let t131_f = fma(t397, t455, fma(t391, t456, fma(t374, t457, -s1_3)));
+    let t132_f = fma(t414, t452, fma(t409, t453, fma(t403, t454, t131_f)));
+    let t133_f = fma(
+        t444 * t455,
+        t535,
+        fma(t443 * t456, t536, fma(t442 * t457, t537, t132_f)),
+    );
+    let t134_f = fma(t398, t455, fma(t392, t456, fma(t342, t457, -s1_4)));
+    let t135_f = fma(t415, t452, fma(t410, t453, fma(t404, t454, t134_f)));
+    let t136_f = fma(
+        t444 * t455,
+        t545,
+        fma(t443 * t456, t546, fma(t442 * t457, t547, t135_f)),
+    );
+    let t137_f = fma(t399, t455, fma(t393, t456, fma(t308, t457, -s1_5)));
+    let t138_f = fma(t416, t452, fma(dq6 * t47, t453, fma(t405, t454, t137_f)));
+    let t139_f = fma(
+        t444 * t455,
+        t555,
+        fma(t443 * t456, t556, fma(t442 * t457, t557, t138_f)),
+    );
+    let t140_f = fma(t400, t455, fma(t394, t456, fma(t265, t457, -s1_6)));
+    let t141_f = fma(t442 * t457, t567, fma(t411, t453, fma(t406, t454, t140_f)));
+    let t142_f = fma(
+        t445 * t454,
+        t564,
+        fma(t444 * t455, t565, fma(t443 * t456, t566, t141_f)),
+    );
+    let t143_f = fma(
+        t444 * t465,
+        t465,
+        fma(t443 * t466, t466, fma(t442 * t467, t467, -p.q_weight[1])),
+    );
+    let t144_f = fma(
+        t445 * t464,
+        t474,
+        fma(t444 * t465, t475, fma(t443 * t466, t476, t442 * t467 * t477)),
+    );
+    let t145_f = fma(
+        t445 * t464,
+        t484,
+        fma(t444 * t465, t485, fma(t443 * t466, t486, t442 * t467 * t487)),
+    );
+    let t146_f = fma(
+        t445 * t464,
+        t494,
+        fma(t444 * t465, t495, fma(t443 * t466, t496, t442 * t467 * t497)),
+    );
+    let t147_f = fma(
+        t445 * t464,
+        t504,
+        fma(t444 * t465, t505, fma(t443 * t466, t506, t442 * t467 * t507)),
+    );
+    let t148_f = fma(t376, t465, fma(t387, t466, fma(t389, t467, -s1_2)));
+    let t149_f = fma(t269, t462, fma(t312, t463, fma(t345, t464, t148_f)));
+    let t150_f = fma(
+        t444 * t465,
+        t515,
+        fma(t443 * t466, t516, fma(t442 * t467, t517, t149_f)),
+    );
+    let t151_f = fma(t396, t465, fma(t390, t466, fma(t386, t467, -s2_2)));
+    let t152_f = fma(t413, t462, fma(t408, t463, fma(t402, t464, t151_f)));
+    let t153_f = fma(
+        t444 * t465,
+        t525,
+        fma(t443 * t466, t526, fma(t442 * t467, t527, t152_f)),
+    );
+    let t154_f = fma(t397, t465, fma(t391, t466, fma(t374, t467, -s2_3)));
+    let t155_f = fma(t414, t462, fma(t409, t463, fma(t403, t464, t154_f)));
+    let t156_f = fma(
+        t444 * t465,
+        t535,
+        fma(t443 * t466, t536, fma(t442 * t467, t537, t155_f)),
+    );
+    let t157_f = fma(t398, t465, fma(t392, t466, fma(t342, t467, -s2_4)));
+    let t158_f = fma(t415, t462, fma(t410, t463, fma(t404, t464, t157_f)));
+    let t159_f = fma(
+        t444 * t465,
+        t545,
+        fma(t443 * t466, t546, fma(t442 * t467, t547, t158_f)),
+    );
+    let t160_f = fma(t399, t465, fma(t393, t466, fma(t308, t467, -s2_5)));
+    let t161_f = fma(t416, t462, fma(dq6 * t47, t463, fma(t405, t464, t160_f)));
+    let t162_f = fma(
+        t444 * t465,
+        t555,
+        fma(t443 * t466, t556, fma(t442 * t467, t557, t161_f)),
+    );
+    let t163_f = fma(t400, t465, fma(t394, t466, fma(t265, t467, -s2_6)));
+    let t164_f = fma(t442 * t467, t567, fma(t411, t463, fma(t406, t464, t163_f)));
+    let t165_f = fma(
+        t445 * t464,
+        t564,
+        fma(t444 * t465, t565, fma(t443 * t466, t566, t164_f)),
+    );
+    let t166_f = fma(
+        t444 * t475,
+        t475,
+        fma(t443 * t476, t476, fma(t442 * t477, t477, -p.q_weight[2])),
+    );
+    let t167_f = fma(
+        t445 * t474,
+        t484,
+        fma(t444 * t475, t485, fma(t443 * t476, t486, t442 * t477 * t487)),
+    );
+    let t168_f = fma(
+        t445 * t474,
+        t494,
+        fma(t444 * t475, t495, fma(t443 * t476, t496, t442 * t477 * t497)),
+    );
+    let t169_f = fma(
+        t445 * t474,
+        t504,
+        fma(t444 * t475, t505, fma(t443 * t476, t506, t442 * t477 * t507)),
+    );
+    let t170_f = fma(t376, t475, fma(t387, t476, fma(t389, t477, -s1_3)));
+    let t171_f = fma(t269, t472, fma(t312, t473, fma(t345, t474, t170_f)));
+    let t172_f = fma(
+        t444 * t475,
+        t515,
+        fma(t443 * t476, t516, fma(t442 * t477, t517, t171_f)),
+    );
+    let t173_f = fma(t396, t475, fma(t390, t476, fma(t386, t477, -s2_3)));
+    let t174_f = fma(t413, t472, fma(t408, t473, fma(t402, t474, t173_f)));
+    let t175_f = fma(
+        t444 * t475,
+        t525,
+        fma(t443 * t476, t526, fma(t442 * t477, t527, t174_f)),
+    );
+    let t176_f = fma(t397, t475, fma(t391, t476, fma(t374, t477, -s3_3)));
+    let t177_f = fma(t414, t472, fma(t409, t473, fma(t403, t474, t176_f)));
+    let t178_f = fma(
+        t444 * t475,
+        t535,
+        fma(t443 * t476, t536, fma(t442 * t477, t537, t177_f)),
+    );
+    let t179_f = fma(t398, t475, fma(t392, t476, fma(t342, t477, -s3_4)));
+    let t180_f = fma(t415, t472, fma(t410, t473, fma(t404, t474, t179_f)));
+    let t181_f = fma(
+        t444 * t475,
+        t545,
+        fma(t443 * t476, t546, fma(t442 * t477, t547, t180_f)),
+    );
+    let t182_f = fma(t399, t475, fma(t393, t476, fma(t308, t477, -s3_5)));
+    let t183_f = fma(t416, t472, fma(dq6 * t47, t473, fma(t405, t474, t182_f)));
+    let t184_f = fma(
+        t444 * t475,
+        t555,
+        fma(t443 * t476, t556, fma(t442 * t477, t557, t183_f)),
+    );
+    let t185_f = fma(t400, t475, fma(t394, t476, fma(t265, t477, -s3_6)));
+    let t186_f = fma(t442 * t477, t567, fma(t411, t473, fma(t406, t474, t185_f)));
+    let t187_f = fma(
+        t445 * t474,
+        t564,
+        fma(t444 * t475, t565, fma(t443 * t476, t566, t186_f)),
+    );
+    let t188_f = fma(
+        t444 * t485,
+        t485,
+        fma(t443 * t486, t486, fma(t442 * t487, t487, -p.q_weight[3])),
+    );
+    let t189_f = fma(
+        t445 * t484,
+        t494,
+        fma(t444 * t485, t495, fma(t443 * t486, t496, t442 * t487 * t497)),
+    );
+    let t190_f = fma(
+        t445 * t484,
+        t504,
+        fma(t444 * t485, t505, fma(t443 * t486, t506, t442 * t487 * t507)),
+    );
+    let t191_f = fma(t376, t485, fma(t387, t486, fma(t389, t487, -s1_4)));
+    let t192_f = fma(t269, t482, fma(t312, t483, fma(t345, t484, t191_f)));
+    let t193_f = fma(
+        t444 * t485,
+        t515,
+        fma(t443 * t486, t516, fma(t442 * t487, t517, t192_f)),
+    );
+    let t194_f = fma(t396, t485, fma(t390, t486, fma(t386, t487, -s2_4)));
+    let t195_f = fma(t413, t482, fma(t408, t483, fma(t402, t484, t194_f)));
+    let t196_f = fma(
+        t444 * t485,
+        t525,
+        fma(t443 * t486, t526, fma(t442 * t487, t527, t195_f)),
+    );
+    let t197_f = fma(t397, t485, fma(t391, t486, fma(t374, t487, -s3_4)));
+    let t198_f = fma(t414, t482, fma(t409, t483, fma(t403, t484, t197_f)));
     let t199_f = fma(
-        t686 * t697,
-        t697,
-        fma(t685 * t698, t698, fma(t684 * t699, t699, -p.q_weight[0])),
+        t444 * t485,
+        t535,
+        fma(t443 * t486, t536, fma(t442 * t487, t537, t198_f)),
     );
-    let t200_f = fma(
-        t687 * t696,
-        t706,
-        fma(t686 * t697, t707, fma(t685 * t698, t708, t684 * t699 * t709)),
-    );
-    let t201_f = fma(
-        t687 * t696,
-        t716,
-        fma(t686 * t697, t717, fma(t685 * t698, t718, t684 * t699 * t719)),
-    );
+    let t200_f = fma(t398, t485, fma(t392, t486, fma(t342, t487, -s4_4)));
+    let t201_f = fma(t415, t482, fma(t410, t483, fma(t404, t484, t200_f)));
     let t202_f = fma(
-        t687 * t696,
-        t726,
-        fma(t686 * t697, t727, fma(t685 * t698, t728, t684 * t699 * t729)),
+        t444 * t485,
+        t545,
+        fma(t443 * t486, t546, fma(t442 * t487, t547, t201_f)),
     );
-    let t203_f = fma(
-        t687 * t696,
-        t736,
-        fma(t686 * t697, t737, fma(t685 * t698, t738, t684 * t699 * t739)),
+    let t203_f = fma(t399, t485, fma(t393, t486, fma(t308, t487, -s4_5)));
+    let t204_f = fma(t416, t482, fma(dq6 * t47, t483, fma(t405, t484, t203_f)));
+    let t205_f = fma(
+        t444 * t485,
+        t555,
+        fma(t443 * t486, t556, fma(t442 * t487, t557, t204_f)),
     );
-    let t204_f = fma(
-        t687 * t696,
-        t746,
-        fma(t686 * t697, t747, fma(t685 * t698, t748, t684 * t699 * t749)),
+    let t206_f = fma(t400, t485, fma(t394, t486, fma(t265, t487, -s4_6)));
+    let t207_f = fma(t442 * t487, t567, fma(t411, t483, fma(t406, t484, t206_f)));
+    let t208_f = fma(
+        t445 * t484,
+        t564,
+        fma(t444 * t485, t565, fma(t443 * t486, t566, t207_f)),
     );
-    let t205_f = fma(t574, t697, fma(t603, t698, fma(t605, t699, -s1_1)));
-    let t206_f = fma(t368, t694, fma(t446, t695, fma(t513, t696, t205_f)));
-    let t207_f = fma(
-        t686 * t697,
-        t757,
-        fma(t685 * t698, t758, fma(t684 * t699, t759, t206_f)),
+    let t209_f = fma(
+        t444 * t495,
+        t495,
+        fma(t443 * t496, t496, fma(t442 * t497, t497, -p.q_weight[4])),
     );
-    let t208_f = fma(t629, t697, fma(t606, t698, fma(t602, t699, -s1_2)));
-    let t209_f = fma(t655, t694, fma(t647, t695, fma(t638, t696, t208_f)));
     let t210_f = fma(
-        t686 * t697,
-        t767,
-        fma(t685 * t698, t768, fma(t684 * t699, t769, t209_f)),
+        t445 * t494,
+        t504,
+        fma(t444 * t495, t505, fma(t443 * t496, t506, t442 * t497 * t507)),
     );
-    let t211_f = fma(t630, t697, fma(t609, t698, fma(t573, t699, -s1_3)));
-    let t212_f = fma(t656, t694, fma(t648, t695, fma(t639, t696, t211_f)));
+    let t211_f = fma(t376, t495, fma(t387, t496, fma(t389, t497, -s1_5)));
+    let t212_f = fma(t269, t492, fma(t312, t493, fma(t345, t494, t211_f)));
     let t213_f = fma(
-        t686 * t697,
-        t777,
-        fma(t685 * t698, t778, fma(t684 * t699, t779, t212_f)),
+        t444 * t495,
+        t515,
+        fma(t443 * t496, t516, fma(t442 * t497, t517, t212_f)),
     );
-    let t214_f = fma(t631, t697, fma(t614, t698, fma(t510, t699, -s1_4)));
-    let t215_f = fma(t657, t694, fma(t649, t695, fma(t640, t696, t214_f)));
+    let t214_f = fma(t396, t495, fma(t390, t496, fma(t386, t497, -s2_5)));
+    let t215_f = fma(t413, t492, fma(t408, t493, fma(t402, t494, t214_f)));
     let t216_f = fma(
-        t686 * t697,
-        t787,
-        fma(t685 * t698, t788, fma(t684 * t699, t789, t215_f)),
+        t444 * t495,
+        t525,
+        fma(t443 * t496, t526, fma(t442 * t497, t527, t215_f)),
     );
-    let t217_f = fma(t632, t697, fma(t619, t698, fma(t442, t699, -s1_5)));
-    let t218_f = fma(t658, t694, fma(dq6 * t61, t695, fma(t641, t696, t217_f)));
+    let t217_f = fma(t397, t495, fma(t391, t496, fma(t374, t497, -s3_5)));
+    let t218_f = fma(t414, t492, fma(t409, t493, fma(t403, t494, t217_f)));
     let t219_f = fma(
-        t686 * t697,
-        t797,
-        fma(t685 * t698, t798, fma(t684 * t699, t799, t218_f)),
+        t444 * t495,
+        t535,
+        fma(t443 * t496, t536, fma(t442 * t497, t537, t218_f)),
     );
-    let t220_f = fma(t633, t697, fma(t624, t698, fma(t362, t699, -s1_6)));
-    let t221_f = fma(t684 * t699, t809, fma(t650, t695, fma(t642, t696, t220_f)));
+    let t220_f = fma(t398, t495, fma(t392, t496, fma(t342, t497, -s4_5)));
+    let t221_f = fma(t415, t492, fma(t410, t493, fma(t404, t494, t220_f)));
     let t222_f = fma(
-        t687 * t696,
-        t806,
-        fma(t686 * t697, t807, fma(t685 * t698, t808, t221_f)),
+        t444 * t495,
+        t545,
+        fma(t443 * t496, t546, fma(t442 * t497, t547, t221_f)),
     );
-    let t223_f = fma(
-        t686 * t707,
-        t707,
-        fma(t685 * t708, t708, fma(t684 * t709, t709, -p.q_weight[1])),
-    );
-    let t224_f = fma(
-        t687 * t706,
-        t716,
-        fma(t686 * t707, t717, fma(t685 * t708, t718, t684 * t709 * t719)),
-    );
+    let t223_f = fma(t399, t495, fma(t393, t496, fma(t308, t497, -s5_5)));
+    let t224_f = fma(t416, t492, fma(dq6 * t47, t493, fma(t405, t494, t223_f)));
     let t225_f = fma(
-        t687 * t706,
-        t726,
-        fma(t686 * t707, t727, fma(t685 * t708, t728, t684 * t709 * t729)),
+        t444 * t495,
+        t555,
+        fma(t443 * t496, t556, fma(t442 * t497, t557, t224_f)),
     );
-    let t226_f = fma(
-        t687 * t706,
-        t736,
-        fma(t686 * t707, t737, fma(t685 * t708, t738, t684 * t709 * t739)),
+    let t226_f = fma(t400, t495, fma(t394, t496, fma(t265, t497, -s5_6)));
+    let t227_f = fma(t442 * t497, t567, fma(t411, t493, fma(t406, t494, t226_f)));
+    let t228_f = fma(
+        t445 * t494,
+        t564,
+        fma(t444 * t495, t565, fma(t443 * t496, t566, t227_f)),
     );
-    let t227_f = fma(
-        t687 * t706,
-        t746,
-        fma(t686 * t707, t747, fma(t685 * t708, t748, t684 * t709 * t749)),
+    let t229_f = fma(
+        t444 * t505,
+        t505,
+        fma(t443 * t506, t506, fma(t442 * t507, t507, -p.q_weight[5])),
     );
-    let t228_f = fma(t574, t707, fma(t603, t708, fma(t605, t709, -s1_2)));
-    let t229_f = fma(t368, t704, fma(t446, t705, fma(t513, t706, t228_f)));
-    let t230_f = fma(
-        t686 * t707,
-        t757,
-        fma(t685 * t708, t758, fma(t684 * t709, t759, t229_f)),
+    let t230_f = fma(t376, t505, fma(t387, t506, fma(t389, t507, -s1_6)));
+    let t231_f = fma(t269, t502, fma(t312, t503, fma(t345, t504, t230_f)));
+    let t232_f = fma(
+        t444 * t505,
+        t515,
+        fma(t443 * t506, t516, fma(t442 * t507, t517, t231_f)),
     );
-    let t231_f = fma(t629, t707, fma(t606, t708, fma(t602, t709, -s2_2)));
-    let t232_f = fma(t655, t704, fma(t647, t705, fma(t638, t706, t231_f)));
-    let t233_f = fma(
-        t686 * t707,
-        t767,
-        fma(t685 * t708, t768, fma(t684 * t709, t769, t232_f)),
+    let t233_f = fma(t396, t505, fma(t390, t506, fma(t386, t507, -s2_6)));
+    let t234_f = fma(t413, t502, fma(t408, t503, fma(t402, t504, t233_f)));
+    let t235_f = fma(
+        t444 * t505,
+        t525,
+        fma(t443 * t506, t526, fma(t442 * t507, t527, t234_f)),
     );
-    let t234_f = fma(t630, t707, fma(t609, t708, fma(t573, t709, -s2_3)));
-    let t235_f = fma(t656, t704, fma(t648, t705, fma(t639, t706, t234_f)));
-    let t236_f = fma(
-        t686 * t707,
-        t777,
-        fma(t685 * t708, t778, fma(t684 * t709, t779, t235_f)),
+    let t236_f = fma(t397, t505, fma(t391, t506, fma(t374, t507, -s3_6)));
+    let t237_f = fma(t414, t502, fma(t409, t503, fma(t403, t504, t236_f)));
+    let t238_f = fma(
+        t444 * t505,
+        t535,
+        fma(t443 * t506, t536, fma(t442 * t507, t537, t237_f)),
     );
-    let t237_f = fma(t631, t707, fma(t614, t708, fma(t510, t709, -s2_4)));
-    let t238_f = fma(t657, t704, fma(t649, t705, fma(t640, t706, t237_f)));
-    let t239_f = fma(
-        t686 * t707,
-        t787,
-        fma(t685 * t708, t788, fma(t684 * t709, t789, t238_f)),
+    let t239_f = fma(t398, t505, fma(t392, t506, fma(t342, t507, -s4_6)));
+    let t240_f = fma(t415, t502, fma(t410, t503, fma(t404, t504, t239_f)));
+    let t241_f = fma(
+        t444 * t505,
+        t545,
+        fma(t443 * t506, t546, fma(t442 * t507, t547, t240_f)),
     );
-    let t240_f = fma(t632, t707, fma(t619, t708, fma(t442, t709, -s2_5)));
-    let t241_f = fma(t658, t704, fma(dq6 * t61, t705, fma(t641, t706, t240_f)));
-    let t242_f = fma(
-        t686 * t707,
-        t797,
-        fma(t685 * t708, t798, fma(t684 * t709, t799, t241_f)),
+    let t242_f = fma(t399, t505, fma(t393, t506, fma(t308, t507, -s5_6)));
+    let t243_f = fma(t416, t502, fma(dq6 * t47, t503, fma(t405, t504, t242_f)));
+    let t244_f = fma(
+        t444 * t505,
+        t555,
+        fma(t443 * t506, t556, fma(t442 * t507, t557, t243_f)),
     );
-    let t243_f = fma(t633, t707, fma(t624, t708, fma(t362, t709, -s2_6)));
-    let t244_f = fma(t684 * t709, t809, fma(t650, t705, fma(t642, t706, t243_f)));
-    let t245_f = fma(
-        t687 * t706,
-        t806,
-        fma(t686 * t707, t807, fma(t685 * t708, t808, t244_f)),
-    );
-    let t246_f = fma(
-        t686 * t717,
-        t717,
-        fma(t685 * t718, t718, fma(t684 * t719, t719, -p.q_weight[2])),
-    );
+    let t245_f = fma(t400, t505, fma(t394, t506, fma(t265, t507, -s6_6)));
+    let t246_f = fma(t442 * t507, t567, fma(t411, t503, fma(t406, t504, t245_f)));
     let t247_f = fma(
-        t687 * t716,
-        t726,
-        fma(t686 * t717, t727, fma(t685 * t718, t728, t684 * t719 * t729)),
+        t445 * t504,
+        t564,
+        fma(t444 * t505, t565, fma(t443 * t506, t566, t246_f)),
     );
     let t248_f = fma(
-        t687 * t716,
-        t736,
-        fma(t686 * t717, t737, fma(t685 * t718, t738, t684 * t719 * t739)),
+        2.0 * t376,
+        t515,
+        fma(2.0 * t387, t516, fma(-2.0, s1_7, 2.0 * t389 * t517) - p.q_weight[6]),
     );
     let t249_f = fma(
-        t687 * t716,
-        t746,
-        fma(t686 * t717, t747, fma(t685 * t718, t748, t684 * t719 * t749)),
+        2.0 * t269,
+        t512,
+        fma(2.0 * t312, t513, fma(2.0 * t345, t514, t248_f)),
     );
-    let t250_f = fma(t574, t717, fma(t603, t718, fma(t605, t719, -s1_3)));
-    let t251_f = fma(t368, t714, fma(t446, t715, fma(t513, t716, t250_f)));
-    let t252_f = fma(
-        t686 * t717,
-        t757,
-        fma(t685 * t718, t758, fma(t684 * t719, t759, t251_f)),
+    let t250_f = fma(
+        t444 * t515,
+        t515,
+        fma(t443 * t516, t516, fma(t442 * t517, t517, t249_f)),
     );
-    let t253_f = fma(t629, t717, fma(t606, t718, fma(t602, t719, -s2_3)));
-    let t254_f = fma(t655, t714, fma(t647, t715, fma(t638, t716, t253_f)));
+    let t251_f = fma(t396, t515, fma(t390, t516, fma(t386, t517, -s1_8) - s2_7));
+    let t252_f = fma(t413, t512, fma(t408, t513, fma(t402, t514, t251_f)));
+    let t253_f = fma(t376, t525, fma(t387, t526, fma(t389, t527, t252_f)));
+    let t254_f = fma(t269, t522, fma(t312, t523, fma(t345, t524, t253_f)));
     let t255_f = fma(
-        t686 * t717,
-        t767,
-        fma(t685 * t718, t768, fma(t684 * t719, t769, t254_f)),
+        t444 * t515,
+        t525,
+        fma(t443 * t516, t526, fma(t442 * t517, t527, t254_f)),
     );
-    let t256_f = fma(t630, t717, fma(t609, t718, fma(t573, t719, -s3_3)));
-    let t257_f = fma(t656, t714, fma(t648, t715, fma(t639, t716, t256_f)));
-    let t258_f = fma(
-        t686 * t717,
-        t777,
-        fma(t685 * t718, t778, fma(t684 * t719, t779, t257_f)),
+    let t256_f = fma(t397, t515, fma(t391, t516, fma(t374, t517, -s1_9) - s3_7));
+    let t257_f = fma(t414, t512, fma(t409, t513, fma(t403, t514, t256_f)));
+    let t258_f = fma(t376, t535, fma(t387, t536, fma(t389, t537, t257_f)));
+    let t259_f = fma(t269, t532, fma(t312, t533, fma(t345, t534, t258_f)));
+    let t260_f = fma(
+        t444 * t515,
+        t535,
+        fma(t443 * t516, t536, fma(t442 * t517, t537, t259_f)),
     );
-    let t259_f = fma(t631, t717, fma(t614, t718, fma(t510, t719, -s3_4)));
-    let t260_f = fma(t657, t714, fma(t649, t715, fma(t640, t716, t259_f)));
-    let t261_f = fma(
-        t686 * t717,
-        t787,
-        fma(t685 * t718, t788, fma(t684 * t719, t789, t260_f)),
+    let t261_f = fma(t398, t515, fma(t392, t516, fma(t342, t517, -s1_10) - s4_7));
+    let t262_f = fma(t415, t512, fma(t410, t513, fma(t404, t514, t261_f)));
+    let t263_f = fma(t376, t545, fma(t387, t546, fma(t389, t547, t262_f)));
+    let t264_f = fma(t269, t542, fma(t312, t543, fma(t345, t544, t263_f)));
+    let t265_f = fma(
+        t444 * t515,
+        t545,
+        fma(t443 * t516, t546, fma(t442 * t517, t547, t264_f)),
     );
-    let t262_f = fma(t632, t717, fma(t619, t718, fma(t442, t719, -s3_5)));
-    let t263_f = fma(t658, t714, fma(dq6 * t61, t715, fma(t641, t716, t262_f)));
-    let t264_f = fma(
-        t686 * t717,
-        t797,
-        fma(t685 * t718, t798, fma(t684 * t719, t799, t263_f)),
-    );
-    let t265_f = fma(t633, t717, fma(t624, t718, fma(t362, t719, -s3_6)));
-    let t266_f = fma(t684 * t719, t809, fma(t650, t715, fma(t642, t716, t265_f)));
-    let t267_f = fma(
-        t687 * t716,
-        t806,
-        fma(t686 * t717, t807, fma(t685 * t718, t808, t266_f)),
-    );
-    let t268_f = fma(
-        t686 * t727,
-        t727,
-        fma(t685 * t728, t728, fma(t684 * t729, t729, -p.q_weight[3])),
-    );
-    let t269_f = fma(
-        t687 * t726,
-        t736,
-        fma(t686 * t727, t737, fma(t685 * t728, t738, t684 * t729 * t739)),
-    );
+    let t266_f = fma(t399, t515, fma(t393, t516, fma(t308, t517, -s1_11) - s5_7));
+    let t267_f = fma(t416, t512, fma(dq6 * t47, t513, fma(t405, t514, t266_f)));
+    let t268_f = fma(t376, t555, fma(t387, t556, fma(t389, t557, t267_f)));
+    let t269_f = fma(t269, t552, fma(t312, t553, fma(t345, t554, t268_f)));
     let t270_f = fma(
-        t687 * t726,
-        t746,
-        fma(t686 * t727, t747, fma(t685 * t728, t748, t684 * t729 * t749)),
+        t444 * t515,
+        t555,
+        fma(t443 * t516, t556, fma(t442 * t517, t557, t269_f)),
     );
-    let t271_f = fma(t574, t727, fma(t603, t728, fma(t605, t729, -s1_4)));
-    let t272_f = fma(t368, t724, fma(t446, t725, fma(t513, t726, t271_f)));
-    let t273_f = fma(
-        t686 * t727,
-        t757,
-        fma(t685 * t728, t758, fma(t684 * t729, t759, t272_f)),
+    let t271_f = fma(t400, t515, fma(t394, t516, fma(t265, t517, -s1_12) - s6_7));
+    let t272_f = fma(t389, t567, fma(t411, t513, fma(t406, t514, t271_f)));
+    let t273_f = fma(t345, t564, fma(t376, t565, fma(t387, t566, t272_f)));
+    let t274_f = fma(t442 * t517, t567, fma(t269, t562, fma(t312, t563, t273_f)));
+    let t275_f = fma(
+        t445 * t514,
+        t564,
+        fma(t444 * t515, t565, fma(t443 * t516, t566, t274_f)),
     );
-    let t274_f = fma(t629, t727, fma(t606, t728, fma(t602, t729, -s2_4)));
-    let t275_f = fma(t655, t724, fma(t647, t725, fma(t638, t726, t274_f)));
     let t276_f = fma(
-        t686 * t727,
-        t767,
-        fma(t685 * t728, t768, fma(t684 * t729, t769, t275_f)),
+        2.0 * t396,
+        t525,
+        fma(2.0 * t390, t526, fma(-2.0, s2_8, 2.0 * t386 * t527) - p.q_weight[7]),
     );
-    let t277_f = fma(t630, t727, fma(t609, t728, fma(t573, t729, -s3_4)));
-    let t278_f = fma(t656, t724, fma(t648, t725, fma(t639, t726, t277_f)));
-    let t279_f = fma(
-        t686 * t727,
-        t777,
-        fma(t685 * t728, t778, fma(t684 * t729, t779, t278_f)),
+    let t277_f = fma(
+        2.0 * t413,
+        t522,
+        fma(2.0 * t408, t523, fma(2.0 * t402, t524, t276_f)),
     );
-    let t280_f = fma(t631, t727, fma(t614, t728, fma(t510, t729, -s4_4)));
-    let t281_f = fma(t657, t724, fma(t649, t725, fma(t640, t726, t280_f)));
-    let t282_f = fma(
-        t686 * t727,
-        t787,
-        fma(t685 * t728, t788, fma(t684 * t729, t789, t281_f)),
+    let t278_f = fma(
+        t444 * t525,
+        t525,
+        fma(t443 * t526, t526, fma(t442 * t527, t527, t277_f)),
     );
-    let t283_f = fma(t632, t727, fma(t619, t728, fma(t442, t729, -s4_5)));
-    let t284_f = fma(t658, t724, fma(dq6 * t61, t725, fma(t641, t726, t283_f)));
-    let t285_f = fma(
-        t686 * t727,
-        t797,
-        fma(t685 * t728, t798, fma(t684 * t729, t799, t284_f)),
+    let t279_f = fma(t397, t525, fma(t391, t526, fma(t374, t527, -s2_9) - s3_8));
+    let t280_f = fma(t414, t522, fma(t409, t523, fma(t403, t524, t279_f)));
+    let t281_f = fma(t396, t535, fma(t390, t536, fma(t386, t537, t280_f)));
+    let t282_f = fma(t413, t532, fma(t408, t533, fma(t402, t534, t281_f)));
+    let t283_f = fma(
+        t444 * t525,
+        t535,
+        fma(t443 * t526, t536, fma(t442 * t527, t537, t282_f)),
     );
-    let t286_f = fma(t633, t727, fma(t624, t728, fma(t362, t729, -s4_6)));
-    let t287_f = fma(t684 * t729, t809, fma(t650, t725, fma(t642, t726, t286_f)));
+    let t284_f = fma(t398, t525, fma(t392, t526, fma(t342, t527, -s2_10) - s4_8));
+    let t285_f = fma(t415, t522, fma(t410, t523, fma(t404, t524, t284_f)));
+    let t286_f = fma(t396, t545, fma(t390, t546, fma(t386, t547, t285_f)));
+    let t287_f = fma(t413, t542, fma(t408, t543, fma(t402, t544, t286_f)));
     let t288_f = fma(
-        t687 * t726,
-        t806,
-        fma(t686 * t727, t807, fma(t685 * t728, t808, t287_f)),
+        t444 * t525,
+        t545,
+        fma(t443 * t526, t546, fma(t442 * t527, t547, t287_f)),
     );
-    let t289_f = fma(
-        t686 * t737,
-        t737,
-        fma(t685 * t738, t738, fma(t684 * t739, t739, -p.q_weight[4])),
-    );
-    let t290_f = fma(
-        t687 * t736,
-        t746,
-        fma(t686 * t737, t747, fma(t685 * t738, t748, t684 * t739 * t749)),
-    );
-    let t291_f = fma(t574, t737, fma(t603, t738, fma(t605, t739, -s1_5)));
-    let t292_f = fma(t368, t734, fma(t446, t735, fma(t513, t736, t291_f)));
+    let t289_f = fma(t399, t525, fma(t393, t526, fma(t308, t527, -s2_11) - s5_8));
+    let t290_f = fma(t416, t522, fma(dq6 * t47, t523, fma(t405, t524, t289_f)));
+    let t291_f = fma(t396, t555, fma(t390, t556, fma(t386, t557, t290_f)));
+    let t292_f = fma(t413, t552, fma(t408, t553, fma(t402, t554, t291_f)));
     let t293_f = fma(
-        t686 * t737,
-        t757,
-        fma(t685 * t738, t758, fma(t684 * t739, t759, t292_f)),
+        t444 * t525,
+        t555,
+        fma(t443 * t526, t556, fma(t442 * t527, t557, t292_f)),
     );
-    let t294_f = fma(t629, t737, fma(t606, t738, fma(t602, t739, -s2_5)));
-    let t295_f = fma(t655, t734, fma(t647, t735, fma(t638, t736, t294_f)));
-    let t296_f = fma(
-        t686 * t737,
-        t767,
-        fma(t685 * t738, t768, fma(t684 * t739, t769, t295_f)),
+    let t294_f = fma(t400, t525, fma(t394, t526, fma(t265, t527, -s2_12) - s6_8));
+    let t295_f = fma(t386, t567, fma(t411, t523, fma(t406, t524, t294_f)));
+    let t296_f = fma(t402, t564, fma(t396, t565, fma(t390, t566, t295_f)));
+    let t297_f = fma(t442 * t527, t567, fma(t413, t562, fma(t408, t563, t296_f)));
+    let t298_f = fma(
+        t445 * t524,
+        t564,
+        fma(t444 * t525, t565, fma(t443 * t526, t566, t297_f)),
     );
-    let t297_f = fma(t630, t737, fma(t609, t738, fma(t573, t739, -s3_5)));
-    let t298_f = fma(t656, t734, fma(t648, t735, fma(t639, t736, t297_f)));
     let t299_f = fma(
-        t686 * t737,
-        t777,
-        fma(t685 * t738, t778, fma(t684 * t739, t779, t298_f)),
+        2.0 * t397,
+        t535,
+        fma(2.0 * t391, t536, fma(-2.0, s3_9, 2.0 * t374 * t537) - p.q_weight[8]),
     );
-    let t300_f = fma(t631, t737, fma(t614, t738, fma(t510, t739, -s4_5)));
-    let t301_f = fma(t657, t734, fma(t649, t735, fma(t640, t736, t300_f)));
-    let t302_f = fma(
-        t686 * t737,
-        t787,
-        fma(t685 * t738, t788, fma(t684 * t739, t789, t301_f)),
+    let t300_f = fma(
+        2.0 * t414,
+        t532,
+        fma(2.0 * t409, t533, fma(2.0 * t403, t534, t299_f)),
     );
-    let t303_f = fma(t632, t737, fma(t619, t738, fma(t442, t739, -s5_5)));
-    let t304_f = fma(t658, t734, fma(dq6 * t61, t735, fma(t641, t736, t303_f)));
-    let t305_f = fma(
-        t686 * t737,
-        t797,
-        fma(t685 * t738, t798, fma(t684 * t739, t799, t304_f)),
+    let t301_f = fma(
+        t444 * t535,
+        t535,
+        fma(t443 * t536, t536, fma(t442 * t537, t537, t300_f)),
     );
-    let t306_f = fma(t633, t737, fma(t624, t738, fma(t362, t739, -s5_6)));
-    let t307_f = fma(t684 * t739, t809, fma(t650, t735, fma(t642, t736, t306_f)));
-    let t308_f = fma(
-        t687 * t736,
-        t806,
-        fma(t686 * t737, t807, fma(t685 * t738, t808, t307_f)),
+    let t302_f = fma(t398, t535, fma(t392, t536, fma(t342, t537, -s3_10) - s4_9));
+    let t303_f = fma(t415, t532, fma(t410, t533, fma(t404, t534, t302_f)));
+    let t304_f = fma(t397, t545, fma(t391, t546, fma(t374, t547, t303_f)));
+    let t305_f = fma(t414, t542, fma(t409, t543, fma(t403, t544, t304_f)));
+    let t306_f = fma(
+        t444 * t535,
+        t545,
+        fma(t443 * t536, t546, fma(t442 * t537, t547, t305_f)),
     );
-    let t309_f = fma(
-        t686 * t747,
-        t747,
-        fma(t685 * t748, t748, fma(t684 * t749, t749, -p.q_weight[5])),
+    let t307_f = fma(t399, t535, fma(t393, t536, fma(t308, t537, -s3_11) - s5_9));
+    let t308_f = fma(t416, t532, fma(dq6 * t47, t533, fma(t405, t534, t307_f)));
+    let t309_f = fma(t397, t555, fma(t391, t556, fma(t374, t557, t308_f)));
+    let t310_f = fma(t414, t552, fma(t409, t553, fma(t403, t554, t309_f)));
+    let t311_f = fma(
+        t444 * t535,
+        t555,
+        fma(t443 * t536, t556, fma(t442 * t537, t557, t310_f)),
     );
-    let t310_f = fma(t574, t747, fma(t603, t748, fma(t605, t749, -s1_6)));
-    let t311_f = fma(t368, t744, fma(t446, t745, fma(t513, t746, t310_f)));
-    let t312_f = fma(
-        t686 * t747,
-        t757,
-        fma(t685 * t748, t758, fma(t684 * t749, t759, t311_f)),
+    let t312_f = fma(t400, t535, fma(t394, t536, fma(t265, t537, -s3_12) - s6_9));
+    let t313_f = fma(t374, t567, fma(t411, t533, fma(t406, t534, t312_f)));
+    let t314_f = fma(t403, t564, fma(t397, t565, fma(t391, t566, t313_f)));
+    let t315_f = fma(t442 * t537, t567, fma(t414, t562, fma(t409, t563, t314_f)));
+    let t316_f = fma(
+        t445 * t534,
+        t564,
+        fma(t444 * t535, t565, fma(t443 * t536, t566, t315_f)),
     );
-    let t313_f = fma(t629, t747, fma(t606, t748, fma(t602, t749, -s2_6)));
-    let t314_f = fma(t655, t744, fma(t647, t745, fma(t638, t746, t313_f)));
-    let t315_f = fma(
-        t686 * t747,
-        t767,
-        fma(t685 * t748, t768, fma(t684 * t749, t769, t314_f)),
+    let t317_f = fma(
+        2.0 * t398,
+        t545,
+        fma(2.0 * t392, t546, fma(-2.0, s4_10, 2.0 * t342 * t547) - p.q_weight[9]),
     );
-    let t316_f = fma(t630, t747, fma(t609, t748, fma(t573, t749, -s3_6)));
-    let t317_f = fma(t656, t744, fma(t648, t745, fma(t639, t746, t316_f)));
     let t318_f = fma(
-        t686 * t747,
-        t777,
-        fma(t685 * t748, t778, fma(t684 * t749, t779, t317_f)),
+        2.0 * t415,
+        t542,
+        fma(2.0 * t410, t543, fma(2.0 * t404, t544, t317_f)),
     );
-    let t319_f = fma(t631, t747, fma(t614, t748, fma(t510, t749, -s4_6)));
-    let t320_f = fma(t657, t744, fma(t649, t745, fma(t640, t746, t319_f)));
-    let t321_f = fma(
-        t686 * t747,
-        t787,
-        fma(t685 * t748, t788, fma(t684 * t749, t789, t320_f)),
+    let t319_f = fma(
+        t444 * t545,
+        t545,
+        fma(t443 * t546, t546, fma(t442 * t547, t547, t318_f)),
     );
-    let t322_f = fma(t632, t747, fma(t619, t748, fma(t442, t749, -s5_6)));
-    let t323_f = fma(t658, t744, fma(dq6 * t61, t745, fma(t641, t746, t322_f)));
+    let t320_f = fma(t399, t545, fma(t393, t546, fma(t308, t547, -s4_11) - s5_10));
+    let t321_f = fma(t416, t542, fma(dq6 * t47, t543, fma(t405, t544, t320_f)));
+    let t322_f = fma(t398, t555, fma(t392, t556, fma(t342, t557, t321_f)));
+    let t323_f = fma(t415, t552, fma(t410, t553, fma(t404, t554, t322_f)));
     let t324_f = fma(
-        t686 * t747,
-        t797,
-        fma(t685 * t748, t798, fma(t684 * t749, t799, t323_f)),
+        t444 * t545,
+        t555,
+        fma(t443 * t546, t556, fma(t442 * t547, t557, t323_f)),
     );
-    let t325_f = fma(t633, t747, fma(t624, t748, fma(t362, t749, -s6_6)));
-    let t326_f = fma(t684 * t749, t809, fma(t650, t745, fma(t642, t746, t325_f)));
-    let t327_f = fma(
-        t687 * t746,
-        t806,
-        fma(t686 * t747, t807, fma(t685 * t748, t808, t326_f)),
-    );
-    let t328_f = fma(
-        2.0 * t574,
-        t757,
-        fma(2.0 * t603, t758, fma(-2.0, s1_7, 2.0 * t605 * t759) - p.q_weight[6]),
-    );
+    let t325_f = fma(t400, t545, fma(t394, t546, fma(t265, t547, -s4_12) - s6_10));
+    let t326_f = fma(t342, t567, fma(t411, t543, fma(t406, t544, t325_f)));
+    let t327_f = fma(t404, t564, fma(t398, t565, fma(t392, t566, t326_f)));
+    let t328_f = fma(t442 * t547, t567, fma(t415, t562, fma(t410, t563, t327_f)));
     let t329_f = fma(
-        2.0 * t368,
-        t754,
-        fma(2.0 * t446, t755, fma(2.0 * t513, t756, t328_f)),
+        t445 * t544,
+        t564,
+        fma(t444 * t545, t565, fma(t443 * t546, t566, t328_f)),
     );
     let t330_f = fma(
-        t686 * t757,
-        t757,
-        fma(t685 * t758, t758, fma(t684 * t759, t759, t329_f)),
+        2.0 * t399,
+        t555,
+        fma(2.0 * t393, t556, fma(-2.0, s5_11, 2.0 * t308 * t557) - p.q_weight[10]),
     );
-    let t331_f = fma(t629, t757, fma(t606, t758, fma(t602, t759, -s1_8) - s2_7));
-    let t332_f = fma(t655, t754, fma(t647, t755, fma(t638, t756, t331_f)));
-    let t333_f = fma(t574, t767, fma(t603, t768, fma(t605, t769, t332_f)));
-    let t334_f = fma(t368, t764, fma(t446, t765, fma(t513, t766, t333_f)));
-    let t335_f = fma(
-        t686 * t757,
-        t767,
-        fma(t685 * t758, t768, fma(t684 * t759, t769, t334_f)),
+    let t331_f = fma(
+        2.0 * t416,
+        t552,
+        fma(2.0 * dq6 * t47, t553, fma(2.0 * t405, t554, t330_f)),
     );
-    let t336_f = fma(t630, t757, fma(t609, t758, fma(t573, t759, -s1_9) - s3_7));
-    let t337_f = fma(t656, t754, fma(t648, t755, fma(t639, t756, t336_f)));
-    let t338_f = fma(t574, t777, fma(t603, t778, fma(t605, t779, t337_f)));
-    let t339_f = fma(t368, t774, fma(t446, t775, fma(t513, t776, t338_f)));
+    let t332_f = fma(
+        t444 * t555,
+        t555,
+        fma(t443 * t556, t556, fma(t442 * t557, t557, t331_f)),
+    );
+    let t333_f = fma(t400, t555, fma(t394, t556, fma(t265, t557, -s5_12) - s6_11));
+    let t334_f = fma(t308, t567, fma(t411, t553, fma(t406, t554, t333_f)));
+    let t335_f = fma(t405, t564, fma(t399, t565, fma(t393, t566, t334_f)));
+    let t336_f = fma(t442 * t557, t567, fma(t416, t562, fma(dq6 * t47, t563, t335_f)));
+    let t337_f = fma(
+        t445 * t554,
+        t564,
+        fma(t444 * t555, t565, fma(t443 * t556, t566, t336_f)),
+    );
+    let t338_f = fma(
+        2.0 * t400,
+        t565,
+        fma(2.0 * t394, t566, fma(-2.0, s6_12, 2.0 * t265 * t567) - p.q_weight[11]),
+    );
+    let t339_f = fma(
+        t442 * t567,
+        t567,
+        fma(2.0 * t411, t563, fma(2.0 * t406, t564, t338_f)),
+    );
     let t340_f = fma(
-        t686 * t757,
-        t777,
-        fma(t685 * t758, t778, fma(t684 * t759, t779, t339_f)),
-    );
-    let t341_f = fma(t631, t757, fma(t614, t758, fma(t510, t759, -s1_10) - s4_7));
-    let t342_f = fma(t657, t754, fma(t649, t755, fma(t640, t756, t341_f)));
-    let t343_f = fma(t574, t787, fma(t603, t788, fma(t605, t789, t342_f)));
-    let t344_f = fma(t368, t784, fma(t446, t785, fma(t513, t786, t343_f)));
-    let t345_f = fma(
-        t686 * t757,
-        t787,
-        fma(t685 * t758, t788, fma(t684 * t759, t789, t344_f)),
-    );
-    let t346_f = fma(t632, t757, fma(t619, t758, fma(t442, t759, -s1_11) - s5_7));
-    let t347_f = fma(t658, t754, fma(dq6 * t61, t755, fma(t641, t756, t346_f)));
-    let t348_f = fma(t574, t797, fma(t603, t798, fma(t605, t799, t347_f)));
-    let t349_f = fma(t368, t794, fma(t446, t795, fma(t513, t796, t348_f)));
-    let t350_f = fma(
-        t686 * t757,
-        t797,
-        fma(t685 * t758, t798, fma(t684 * t759, t799, t349_f)),
-    );
-    let t351_f = fma(t633, t757, fma(t624, t758, fma(t362, t759, -s1_12) - s6_7));
-    let t352_f = fma(t605, t809, fma(t650, t755, fma(t642, t756, t351_f)));
-    let t353_f = fma(t513, t806, fma(t574, t807, fma(t603, t808, t352_f)));
-    let t354_f = fma(t684 * t759, t809, fma(t368, t804, fma(t446, t805, t353_f)));
-    let t355_f = fma(
-        t687 * t756,
-        t806,
-        fma(t686 * t757, t807, fma(t685 * t758, t808, t354_f)),
-    );
-    let t356_f = fma(
-        2.0 * t629,
-        t767,
-        fma(2.0 * t606, t768, fma(-2.0, s2_8, 2.0 * t602 * t769) - p.q_weight[7]),
-    );
-    let t357_f = fma(
-        2.0 * t655,
-        t764,
-        fma(2.0 * t647, t765, fma(2.0 * t638, t766, t356_f)),
-    );
-    let t358_f = fma(
-        t686 * t767,
-        t767,
-        fma(t685 * t768, t768, fma(t684 * t769, t769, t357_f)),
-    );
-    let t359_f = fma(t630, t767, fma(t609, t768, fma(t573, t769, -s2_9) - s3_8));
-    let t360_f = fma(t656, t764, fma(t648, t765, fma(t639, t766, t359_f)));
-    let t361_f = fma(t629, t777, fma(t606, t778, fma(t602, t779, t360_f)));
-    let t362_f = fma(t655, t774, fma(t647, t775, fma(t638, t776, t361_f)));
-    let t363_f = fma(
-        t686 * t767,
-        t777,
-        fma(t685 * t768, t778, fma(t684 * t769, t779, t362_f)),
-    );
-    let t364_f = fma(t631, t767, fma(t614, t768, fma(t510, t769, -s2_10) - s4_8));
-    let t365_f = fma(t657, t764, fma(t649, t765, fma(t640, t766, t364_f)));
-    let t366_f = fma(t629, t787, fma(t606, t788, fma(t602, t789, t365_f)));
-    let t367_f = fma(t655, t784, fma(t647, t785, fma(t638, t786, t366_f)));
-    let t368_f = fma(
-        t686 * t767,
-        t787,
-        fma(t685 * t768, t788, fma(t684 * t769, t789, t367_f)),
-    );
-    let t369_f = fma(t632, t767, fma(t619, t768, fma(t442, t769, -s2_11) - s5_8));
-    let t370_f = fma(t658, t764, fma(dq6 * t61, t765, fma(t641, t766, t369_f)));
-    let t371_f = fma(t629, t797, fma(t606, t798, fma(t602, t799, t370_f)));
-    let t372_f = fma(t655, t794, fma(t647, t795, fma(t638, t796, t371_f)));
-    let t373_f = fma(
-        t686 * t767,
-        t797,
-        fma(t685 * t768, t798, fma(t684 * t769, t799, t372_f)),
-    );
-    let t374_f = fma(t633, t767, fma(t624, t768, fma(t362, t769, -s2_12) - s6_8));
-    let t375_f = fma(t602, t809, fma(t650, t765, fma(t642, t766, t374_f)));
-    let t376_f = fma(t638, t806, fma(t629, t807, fma(t606, t808, t375_f)));
-    let t377_f = fma(t684 * t769, t809, fma(t655, t804, fma(t647, t805, t376_f)));
-    let t378_f = fma(
-        t687 * t766,
-        t806,
-        fma(t686 * t767, t807, fma(t685 * t768, t808, t377_f)),
-    );
-    let t379_f = fma(
-        2.0 * t630,
-        t777,
-        fma(2.0 * t609, t778, fma(-2.0, s3_9, 2.0 * t573 * t779) - p.q_weight[8]),
-    );
-    let t380_f = fma(
-        2.0 * t656,
-        t774,
-        fma(2.0 * t648, t775, fma(2.0 * t639, t776, t379_f)),
-    );
-    let t381_f = fma(
-        t686 * t777,
-        t777,
-        fma(t685 * t778, t778, fma(t684 * t779, t779, t380_f)),
-    );
-    let t382_f = fma(t631, t777, fma(t614, t778, fma(t510, t779, -s3_10) - s4_9));
-    let t383_f = fma(t657, t774, fma(t649, t775, fma(t640, t776, t382_f)));
-    let t384_f = fma(t630, t787, fma(t609, t788, fma(t573, t789, t383_f)));
-    let t385_f = fma(t656, t784, fma(t648, t785, fma(t639, t786, t384_f)));
-    let t386_f = fma(
-        t686 * t777,
-        t787,
-        fma(t685 * t778, t788, fma(t684 * t779, t789, t385_f)),
-    );
-    let t387_f = fma(t632, t777, fma(t619, t778, fma(t442, t779, -s3_11) - s5_9));
-    let t388_f = fma(t658, t774, fma(dq6 * t61, t775, fma(t641, t776, t387_f)));
-    let t389_f = fma(t630, t797, fma(t609, t798, fma(t573, t799, t388_f)));
-    let t390_f = fma(t656, t794, fma(t648, t795, fma(t639, t796, t389_f)));
-    let t391_f = fma(
-        t686 * t777,
-        t797,
-        fma(t685 * t778, t798, fma(t684 * t779, t799, t390_f)),
-    );
-    let t392_f = fma(t633, t777, fma(t624, t778, fma(t362, t779, -s3_12) - s6_9));
-    let t393_f = fma(t573, t809, fma(t650, t775, fma(t642, t776, t392_f)));
-    let t394_f = fma(t639, t806, fma(t630, t807, fma(t609, t808, t393_f)));
-    let t395_f = fma(t684 * t779, t809, fma(t656, t804, fma(t648, t805, t394_f)));
-    let t396_f = fma(
-        t687 * t776,
-        t806,
-        fma(t686 * t777, t807, fma(t685 * t778, t808, t395_f)),
-    );
-    let t397_f = fma(
-        2.0 * t631,
-        t787,
-        fma(2.0 * t614, t788, fma(-2.0, s4_10, 2.0 * t510 * t789) - p.q_weight[9]),
-    );
-    let t398_f = fma(
-        2.0 * t657,
-        t784,
-        fma(2.0 * t649, t785, fma(2.0 * t640, t786, t397_f)),
-    );
-    let t399_f = fma(
-        t686 * t787,
-        t787,
-        fma(t685 * t788, t788, fma(t684 * t789, t789, t398_f)),
-    );
-    let t400_f = fma(t632, t787, fma(t619, t788, fma(t442, t789, -s4_11) - s5_10));
-    let t401_f = fma(t658, t784, fma(dq6 * t61, t785, fma(t641, t786, t400_f)));
-    let t402_f = fma(t631, t797, fma(t614, t798, fma(t510, t799, t401_f)));
-    let t403_f = fma(t657, t794, fma(t649, t795, fma(t640, t796, t402_f)));
-    let t404_f = fma(
-        t686 * t787,
-        t797,
-        fma(t685 * t788, t798, fma(t684 * t789, t799, t403_f)),
-    );
-    let t405_f = fma(t633, t787, fma(t624, t788, fma(t362, t789, -s4_12) - s6_10));
-    let t406_f = fma(t510, t809, fma(t650, t785, fma(t642, t786, t405_f)));
-    let t407_f = fma(t640, t806, fma(t631, t807, fma(t614, t808, t406_f)));
-    let t408_f = fma(t684 * t789, t809, fma(t657, t804, fma(t649, t805, t407_f)));
-    let t409_f = fma(
-        t687 * t786,
-        t806,
-        fma(t686 * t787, t807, fma(t685 * t788, t808, t408_f)),
-    );
-    let t410_f = fma(
-        2.0 * t632,
-        t797,
-        fma(2.0 * t619, t798, fma(-2.0, s5_11, 2.0 * t442 * t799) - p.q_weight[10]),
-    );
-    let t411_f = fma(
-        2.0 * t658,
-        t794,
-        fma(2.0 * dq6 * t61, t795, fma(2.0 * t641, t796, t410_f)),
-    );
-    let t412_f = fma(
-        t686 * t797,
-        t797,
-        fma(t685 * t798, t798, fma(t684 * t799, t799, t411_f)),
-    );
-    let t413_f = fma(t633, t797, fma(t624, t798, fma(t362, t799, -s5_12) - s6_11));
-    let t414_f = fma(t442, t809, fma(t650, t795, fma(t642, t796, t413_f)));
-    let t415_f = fma(t641, t806, fma(t632, t807, fma(t619, t808, t414_f)));
-    let t416_f = fma(t684 * t799, t809, fma(t658, t804, fma(dq6 * t61, t805, t415_f)));
-    let t417_f = fma(
-        t687 * t796,
-        t806,
-        fma(t686 * t797, t807, fma(t685 * t798, t808, t416_f)),
-    );
-    let t418_f = fma(
-        2.0 * t633,
-        t807,
-        fma(2.0 * t624, t808, fma(-2.0, s6_12, 2.0 * t362 * t809) - p.q_weight[11]),
-    );
-    let t419_f = fma(
-        t684 * t809,
-        t809,
-        fma(2.0 * t650, t805, fma(2.0 * t642, t806, t418_f)),
-    );
-    let t420_f = fma(
-        t687 * t806,
-        t806,
-        fma(t686 * t807, t807, fma(t685 * t808, t808, t419_f)),
+        t445 * t564,
+        t564,
+        fma(t444 * t565, t565, fma(t443 * t566, t566, t339_f)),
     );
     [
-        fma(t689 * t694, t694, fma(t688 * t695, t695, fma(t687 * t696, t696, t199_f))),
-        fma(t689 * t694, t704, fma(t688 * t695, t705, t200_f)),
-        fma(t689 * t694, t714, fma(t688 * t695, t715, t201_f)),
-        fma(t689 * t694, t724, fma(t688 * t695, t725, t202_f)),
-        fma(t689 * t694, t734, fma(t688 * t695, t735, t203_f)),
-        fma(t689 * t694, t744, fma(t688 * t695, t745, t204_f)),
-        fma(t689 * t694, t754, fma(t688 * t695, t755, fma(t687 * t696, t756, t207_f))),
-        fma(t689 * t694, t764, fma(t688 * t695, t765, fma(t687 * t696, t766, t210_f))),
-        fma(t689 * t694, t774, fma(t688 * t695, t775, fma(t687 * t696, t776, t213_f))),
-        fma(t689 * t694, t784, fma(t688 * t695, t785, fma(t687 * t696, t786, t216_f))),
-        fma(t689 * t694, t794, fma(t688 * t695, t795, fma(t687 * t696, t796, t219_f))),
-        fma(t689 * t694, t804, fma(t688 * t695, t805, t222_f)),
-        fma(t689 * t704, t704, fma(t688 * t705, t705, fma(t687 * t706, t706, t223_f))),
-        fma(t689 * t704, t714, fma(t688 * t705, t715, t224_f)),
-        fma(t689 * t704, t724, fma(t688 * t705, t725, t225_f)),
-        fma(t689 * t704, t734, fma(t688 * t705, t735, t226_f)),
-        fma(t689 * t704, t744, fma(t688 * t705, t745, t227_f)),
-        fma(t689 * t704, t754, fma(t688 * t705, t755, fma(t687 * t706, t756, t230_f))),
-        fma(t689 * t704, t764, fma(t688 * t705, t765, fma(t687 * t706, t766, t233_f))),
-        fma(t689 * t704, t774, fma(t688 * t705, t775, fma(t687 * t706, t776, t236_f))),
-        fma(t689 * t704, t784, fma(t688 * t705, t785, fma(t687 * t706, t786, t239_f))),
-        fma(t689 * t704, t794, fma(t688 * t705, t795, fma(t687 * t706, t796, t242_f))),
-        fma(t689 * t704, t804, fma(t688 * t705, t805, t245_f)),
-        fma(t689 * t714, t714, fma(t688 * t715, t715, fma(t687 * t716, t716, t246_f))),
-        fma(t689 * t714, t724, fma(t688 * t715, t725, t247_f)),
-        fma(t689 * t714, t734, fma(t688 * t715, t735, t248_f)),
-        fma(t689 * t714, t744, fma(t688 * t715, t745, t249_f)),
-        fma(t689 * t714, t754, fma(t688 * t715, t755, fma(t687 * t716, t756, t252_f))),
-        fma(t689 * t714, t764, fma(t688 * t715, t765, fma(t687 * t716, t766, t255_f))),
-        fma(t689 * t714, t774, fma(t688 * t715, t775, fma(t687 * t716, t776, t258_f))),
-        fma(t689 * t714, t784, fma(t688 * t715, t785, fma(t687 * t716, t786, t261_f))),
-        fma(t689 * t714, t794, fma(t688 * t715, t795, fma(t687 * t716, t796, t264_f))),
-        fma(t689 * t714, t804, fma(t688 * t715, t805, t267_f)),
-        fma(t689 * t724, t724, fma(t688 * t725, t725, fma(t687 * t726, t726, t268_f))),
-        fma(t689 * t724, t734, fma(t688 * t725, t735, t269_f)),
-        fma(t689 * t724, t744, fma(t688 * t725, t745, t270_f)),
-        fma(t689 * t724, t754, fma(t688 * t725, t755, fma(t687 * t726, t756, t273_f))),
-        fma(t689 * t724, t764, fma(t688 * t725, t765, fma(t687 * t726, t766, t276_f))),
-        fma(t689 * t724, t774, fma(t688 * t725, t775, fma(t687 * t726, t776, t279_f))),
-        fma(t689 * t724, t784, fma(t688 * t725, t785, fma(t687 * t726, t786, t282_f))),
-        fma(t689 * t724, t794, fma(t688 * t725, t795, fma(t687 * t726, t796, t285_f))),
-        fma(t689 * t724, t804, fma(t688 * t725, t805, t288_f)),
-        fma(t689 * t734, t734, fma(t688 * t735, t735, fma(t687 * t736, t736, t289_f))),
-        fma(t689 * t734, t744, fma(t688 * t735, t745, t290_f)),
-        fma(t689 * t734, t754, fma(t688 * t735, t755, fma(t687 * t736, t756, t293_f))),
-        fma(t689 * t734, t764, fma(t688 * t735, t765, fma(t687 * t736, t766, t296_f))),
-        fma(t689 * t734, t774, fma(t688 * t735, t775, fma(t687 * t736, t776, t299_f))),
-        fma(t689 * t734, t784, fma(t688 * t735, t785, fma(t687 * t736, t786, t302_f))),
-        fma(t689 * t734, t794, fma(t688 * t735, t795, fma(t687 * t736, t796, t305_f))),
-        fma(t689 * t734, t804, fma(t688 * t735, t805, t308_f)),
-        fma(t689 * t744, t744, fma(t688 * t745, t745, fma(t687 * t746, t746, t309_f))),
-        fma(t689 * t744, t754, fma(t688 * t745, t755, fma(t687 * t746, t756, t312_f))),
-        fma(t689 * t744, t764, fma(t688 * t745, t765, fma(t687 * t746, t766, t315_f))),
-        fma(t689 * t744, t774, fma(t688 * t745, t775, fma(t687 * t746, t776, t318_f))),
-        fma(t689 * t744, t784, fma(t688 * t745, t785, fma(t687 * t746, t786, t321_f))),
-        fma(t689 * t744, t794, fma(t688 * t745, t795, fma(t687 * t746, t796, t324_f))),
-        fma(t689 * t744, t804, fma(t688 * t745, t805, t327_f)),
-        fma(t689 * t754, t754, fma(t688 * t755, t755, fma(t687 * t756, t756, t330_f))),
-        fma(t689 * t754, t764, fma(t688 * t755, t765, fma(t687 * t756, t766, t335_f))),
-        fma(t689 * t754, t774, fma(t688 * t755, t775, fma(t687 * t756, t776, t340_f))),
-        fma(t689 * t754, t784, fma(t688 * t755, t785, fma(t687 * t756, t786, t345_f))),
-        fma(t689 * t754, t794, fma(t688 * t755, t795, fma(t687 * t756, t796, t350_f))),
-        fma(t689 * t754, t804, fma(t688 * t755, t805, t355_f)),
-        fma(t689 * t764, t764, fma(t688 * t765, t765, fma(t687 * t766, t766, t358_f))),
-        fma(t689 * t764, t774, fma(t688 * t765, t775, fma(t687 * t766, t776, t363_f))),
-        fma(t689 * t764, t784, fma(t688 * t765, t785, fma(t687 * t766, t786, t368_f))),
-        fma(t689 * t764, t794, fma(t688 * t765, t795, fma(t687 * t766, t796, t373_f))),
-        fma(t689 * t764, t804, fma(t688 * t765, t805, t378_f)),
-        fma(t689 * t774, t774, fma(t688 * t775, t775, fma(t687 * t776, t776, t381_f))),
-        fma(t689 * t774, t784, fma(t688 * t775, t785, fma(t687 * t776, t786, t386_f))),
-        fma(t689 * t774, t794, fma(t688 * t775, t795, fma(t687 * t776, t796, t391_f))),
-        fma(t689 * t774, t804, fma(t688 * t775, t805, t396_f)),
-        fma(t689 * t784, t784, fma(t688 * t785, t785, fma(t687 * t786, t786, t399_f))),
-        fma(t689 * t784, t794, fma(t688 * t785, t795, fma(t687 * t786, t796, t404_f))),
-        fma(t689 * t784, t804, fma(t688 * t785, t805, t409_f)),
-        fma(t689 * t794, t794, fma(t688 * t795, t795, fma(t687 * t796, t796, t412_f))),
-        fma(t689 * t794, t804, fma(t688 * t795, t805, t417_f)),
-        fma(t689 * t804, t804, fma(t688 * t805, t805, t420_f)),
+        fma(t447 * t452, t452, fma(t446 * t453, t453, fma(t445 * t454, t454, t119_f))),
+        fma(t447 * t452, t462, fma(t446 * t453, t463, t120_f)),
+        fma(t447 * t452, t472, fma(t446 * t453, t473, t121_f)),
+        fma(t447 * t452, t482, fma(t446 * t453, t483, t122_f)),
+        fma(t447 * t452, t492, fma(t446 * t453, t493, t123_f)),
+        fma(t447 * t452, t502, fma(t446 * t453, t503, t124_f)),
+        fma(t447 * t452, t512, fma(t446 * t453, t513, fma(t445 * t454, t514, t127_f))),
+        fma(t447 * t452, t522, fma(t446 * t453, t523, fma(t445 * t454, t524, t130_f))),
+        fma(t447 * t452, t532, fma(t446 * t453, t533, fma(t445 * t454, t534, t133_f))),
+        fma(t447 * t452, t542, fma(t446 * t453, t543, fma(t445 * t454, t544, t136_f))),
+        fma(t447 * t452, t552, fma(t446 * t453, t553, fma(t445 * t454, t554, t139_f))),
+        fma(t447 * t452, t562, fma(t446 * t453, t563, t142_f)),
+        fma(t447 * t462, t462, fma(t446 * t463, t463, fma(t445 * t464, t464, t143_f))),
+        fma(t447 * t462, t472, fma(t446 * t463, t473, t144_f)),
+        fma(t447 * t462, t482, fma(t446 * t463, t483, t145_f)),
+        fma(t447 * t462, t492, fma(t446 * t463, t493, t146_f)),
+        fma(t447 * t462, t502, fma(t446 * t463, t503, t147_f)),
+        fma(t447 * t462, t512, fma(t446 * t463, t513, fma(t445 * t464, t514, t150_f))),
+        fma(t447 * t462, t522, fma(t446 * t463, t523, fma(t445 * t464, t524, t153_f))),
+        fma(t447 * t462, t532, fma(t446 * t463, t533, fma(t445 * t464, t534, t156_f))),
+        fma(t447 * t462, t542, fma(t446 * t463, t543, fma(t445 * t464, t544, t159_f))),
+        fma(t447 * t462, t552, fma(t446 * t463, t553, fma(t445 * t464, t554, t162_f))),
+        fma(t447 * t462, t562, fma(t446 * t463, t563, t165_f)),
+        fma(t447 * t472, t472, fma(t446 * t473, t473, fma(t445 * t474, t474, t166_f))),
+        fma(t447 * t472, t482, fma(t446 * t473, t483, t167_f)),
+        fma(t447 * t472, t492, fma(t446 * t473, t493, t168_f)),
+        fma(t447 * t472, t502, fma(t446 * t473, t503, t169_f)),
+        fma(t447 * t472, t512, fma(t446 * t473, t513, fma(t445 * t474, t514, t172_f))),
+        fma(t447 * t472, t522, fma(t446 * t473, t523, fma(t445 * t474, t524, t175_f))),
+        fma(t447 * t472, t532, fma(t446 * t473, t533, fma(t445 * t474, t534, t178_f))),
+        fma(t447 * t472, t542, fma(t446 * t473, t543, fma(t445 * t474, t544, t181_f))),
+        fma(t447 * t472, t552, fma(t446 * t473, t553, fma(t445 * t474, t554, t184_f))),
+        fma(t447 * t472, t562, fma(t446 * t473, t563, t187_f)),
+        fma(t447 * t482, t482, fma(t446 * t483, t483, fma(t445 * t484, t484, t188_f))),
+        fma(t447 * t482, t492, fma(t446 * t483, t493, t189_f)),
+        fma(t447 * t482, t502, fma(t446 * t483, t503, t190_f)),
+        fma(t447 * t482, t512, fma(t446 * t483, t513, fma(t445 * t484, t514, t193_f))),
+        fma(t447 * t482, t522, fma(t446 * t483, t523, fma(t445 * t484, t524, t196_f))),
+        fma(t447 * t482, t532, fma(t446 * t483, t533, fma(t445 * t484, t534, t199_f))),
+        fma(t447 * t482, t542, fma(t446 * t483, t543, fma(t445 * t484, t544, t202_f))),
+        fma(t447 * t482, t552, fma(t446 * t483, t553, fma(t445 * t484, t554, t205_f))),
+        fma(t447 * t482, t562, fma(t446 * t483, t563, t208_f)),
+        fma(t447 * t492, t492, fma(t446 * t493, t493, fma(t445 * t494, t494, t209_f))),
+        fma(t447 * t492, t502, fma(t446 * t493, t503, t210_f)),
+        fma(t447 * t492, t512, fma(t446 * t493, t513, fma(t445 * t494, t514, t213_f))),
+        fma(t447 * t492, t522, fma(t446 * t493, t523, fma(t445 * t494, t524, t216_f))),
+        fma(t447 * t492, t532, fma(t446 * t493, t533, fma(t445 * t494, t534, t219_f))),
+        fma(t447 * t492, t542, fma(t446 * t493, t543, fma(t445 * t494, t544, t222_f))),
+        fma(t447 * t492, t552, fma(t446 * t493, t553, fma(t445 * t494, t554, t225_f))),
+        fma(t447 * t492, t562, fma(t446 * t493, t563, t228_f)),
+        fma(t447 * t502, t502, fma(t446 * t503, t503, fma(t445 * t504, t504, t229_f))),
+        fma(t447 * t502, t512, fma(t446 * t503, t513, fma(t445 * t504, t514, t232_f))),
+        fma(t447 * t502, t522, fma(t446 * t503, t523, fma(t445 * t504, t524, t235_f))),
+        fma(t447 * t502, t532, fma(t446 * t503, t533, fma(t445 * t504, t534, t238_f))),
+        fma(t447 * t502, t542, fma(t446 * t503, t543, fma(t445 * t504, t544, t241_f))),
+        fma(t447 * t502, t552, fma(t446 * t503, t553, fma(t445 * t504, t554, t244_f))),
+        fma(t447 * t502, t562, fma(t446 * t503, t563, t247_f)),
+        fma(t447 * t512, t512, fma(t446 * t513, t513, fma(t445 * t514, t514, t250_f))),
+        fma(t447 * t512, t522, fma(t446 * t513, t523, fma(t445 * t514, t524, t255_f))),
+        fma(t447 * t512, t532, fma(t446 * t513, t533, fma(t445 * t514, t534, t260_f))),
+        fma(t447 * t512, t542, fma(t446 * t513, t543, fma(t445 * t514, t544, t265_f))),
+        fma(t447 * t512, t552, fma(t446 * t513, t553, fma(t445 * t514, t554, t270_f))),
+        fma(t447 * t512, t562, fma(t446 * t513, t563, t275_f)),
+        fma(t447 * t522, t522, fma(t446 * t523, t523, fma(t445 * t524, t524, t278_f))),
+        fma(t447 * t522, t532, fma(t446 * t523, t533, fma(t445 * t524, t534, t283_f))),
+        fma(t447 * t522, t542, fma(t446 * t523, t543, fma(t445 * t524, t544, t288_f))),
+        fma(t447 * t522, t552, fma(t446 * t523, t553, fma(t445 * t524, t554, t293_f))),
+        fma(t447 * t522, t562, fma(t446 * t523, t563, t298_f)),
+        fma(t447 * t532, t532, fma(t446 * t533, t533, fma(t445 * t534, t534, t301_f))),
+        fma(t447 * t532, t542, fma(t446 * t533, t543, fma(t445 * t534, t544, t306_f))),
+        fma(t447 * t532, t552, fma(t446 * t533, t553, fma(t445 * t534, t554, t311_f))),
+        fma(t447 * t532, t562, fma(t446 * t533, t563, t316_f)),
+        fma(t447 * t542, t542, fma(t446 * t543, t543, fma(t445 * t544, t544, t319_f))),
+        fma(t447 * t542, t552, fma(t446 * t543, t553, fma(t445 * t544, t554, t324_f))),
+        fma(t447 * t542, t562, fma(t446 * t543, t563, t329_f)),
+        fma(t447 * t552, t552, fma(t446 * t553, t553, fma(t445 * t554, t554, t332_f))),
+        fma(t447 * t552, t562, fma(t446 * t553, t563, t337_f)),
+        fma(t447 * t562, t562, fma(t446 * t563, t563, t340_f)),
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -7773,562 +5631,444 @@ pub fn control(
     let s11_11 = s[75];
     let s11_12 = s[76];
     let s12_12 = s[77];
-    let t0 = q1.sin();
-    let t1 = q2.cos();
-    let t2 = q2.sin();
-    let t3 = q3.cos();
-    let t4 = q3.sin();
-    let t5 = q4.cos();
-    let t6 = q4.sin();
-    let t7 = q5.cos();
-    let t8 = q5.sin();
-    let t9 = q6.cos();
-    let t10 = q6.sin();
-    let t11 = p.o6x + p.c6x;
-    let t12 = p.c6z * t10;
-    let t13 = p.c6y * t9;
-    let t14 = t12 - t13;
-    let t15 = q1.cos();
-    let t16 = -t0;
-    let t17 = t0;
-    let t18 = t1 * t15;
-    let t19 = t2 * t15;
-    let t20 = t1 * t17;
-    let t21 = t2 * t17;
-    let t22 = -t2;
-    let t23 = t1;
-    let t24 = p.o1z + p.o2z;
-    let t25 = fma(-t4, t19, t3 * t18);
-    let t26 = fma(t3, t19, t4 * t18);
-    let t27 = p.o3x * t18;
-    let t28 = fma(-t4, t21, t3 * t20);
-    let t29 = fma(t3, t21, t4 * t20);
-    let t30 = p.o3x * t20;
-    let t31 = fma(-t4, t23, t3 * t22);
-    let t32 = fma(t3, t23, t4 * t22);
-    let t33 = fma(p.o3x, t22, t24);
-    let t34 = fma(-t6, t26, t5 * t25);
-    let t35 = fma(t5, t26, t6 * t25);
-    let t36 = fma(p.o4z, t26, fma(p.o4x, t25, t27));
-    let t37 = fma(-t6, t29, t5 * t28);
-    let t38 = fma(t5, t29, t6 * t28);
-    let t39 = fma(p.o4z, t29, fma(p.o4x, t28, t30));
-    let t40 = fma(-t6, t32, t5 * t31);
-    let t41 = fma(t5, t32, t6 * t31);
-    let t42 = fma(p.o4z, t32, fma(p.o4x, t31, t33));
-    let t43 = fma(t8, t16, t7 * t34);
-    let t44 = fma(-t8, t34, t7 * t16);
-    let t45 = fma(p.o5x, t34, t36);
-    let t46 = fma(t8, t15, t7 * t37);
-    let t47 = fma(-t8, t37, t7 * t15);
-    let t48 = fma(p.o5x, t37, t39);
-    let t49 = t7 * t40;
-    let t50 = -t8 * t40;
-    let t51 = fma(p.o5x, t40, t42);
-    let t52 = fma(t10, t35, t9 * t44);
-    let t53 = fma(-t10, t44, t9 * t35);
-    let t54 = fma(p.o6x, t43, t45);
-    let t55 = fma(t10, t38, t9 * t47);
-    let t56 = fma(-t10, t47, t9 * t38);
-    let t57 = fma(p.o6x, t46, t48);
-    let t58 = fma(t10, t41, t9 * t50);
-    let t59 = fma(-t10, t50, t9 * t41);
-    let t60 = fma(p.o6x, t49, t51);
-    let t61 = p.c6y * t10;
-    let t62 = p.c6z * t9;
-    let t63 = -t61 - t62;
-    let t64 = t13 - t12;
-    let t65 = -p.o6x - p.c6x;
-    let t66 = t61 + t62;
-    let t67 = p.m4 * p.c4x;
-    let t68 = p.m4 * p.c4z;
-    let t69 = p.m5 * p.c5z;
-    let t70 = fma(p.m6, t63, -t68) - t69;
-    let t71 = -p.m4 - p.m5 - p.m6;
-    let t72 = p.m3 * p.c3x;
-    let t73 = p.m5 * p.c5x;
-    let t74 = p.m5 + p.m6;
-    let t75 = fma(t7, t64, t8 * t11);
-    let t76 = fma(p.c1y, t16, p.c1x * t15);
-    let t77 = fma(p.c1y, t15, p.c1x * t17);
-    let t78 = p.o1z + p.c1z;
-    let t79 = -t15 * t24;
-    let t80 = t16 * t24;
-    let t81 = fma(p.c2z, t19, fma(p.c2y, t16, p.c2x * t18));
-    let t82 = fma(p.c2z, t21, fma(p.c2y, t15, p.c2x * t20));
-    let t83 = fma(p.c2z, t23, fma(p.c2x, t22, t24));
-    let t84 = fma(p.i2xz, t19, fma(p.i2xy, t16, p.i2xx * t18));
-    let t85 = fma(p.i2yz, t19, fma(p.i2yy, t16, p.i2xy * t18));
-    let t86 = fma(p.i2zz, t19, fma(p.i2yz, t16, p.i2xz * t18));
-    let t87 = fma(p.i2xz, t21, fma(p.i2xy, t15, p.i2xx * t20));
-    let t88 = fma(p.i2zz, t21, fma(p.i2yz, t15, p.i2xz * t20));
-    let t89 = p.m2 * t81;
-    let t90 = p.m2 * t82;
-    let t91 = p.m2 * t83;
-    let t92 = p.m2 * fma(t83, t83, fma(t82, t82, t81 * t81));
-    let t93 = -t15 * t33;
-    let t94 = t16 * t33;
-    let t95 = fma(-t16, t30, t15 * t27);
-    let t96 = fma(p.c3z, t26, fma(p.c3y, t16, fma(p.c3x, t25, t27)));
-    let t97 = fma(p.c3z, t29, fma(p.c3y, t15, fma(p.c3x, t28, t30)));
-    let t98 = fma(p.c3z, t32, fma(p.c3x, t31, t33));
-    let t99 = fma(p.i3xz, t26, fma(p.i3xy, t16, p.i3xx * t25));
-    let t100 = fma(p.i3yz, t26, fma(p.i3yy, t16, p.i3xy * t25));
-    let t101 = fma(p.i3zz, t26, fma(p.i3yz, t16, p.i3xz * t25));
-    let t102 = fma(p.i3xz, t29, fma(p.i3xy, t15, p.i3xx * t28));
-    let t103 = fma(p.i3zz, t29, fma(p.i3yz, t15, p.i3xz * t28));
-    let t104 = p.m3 * t96;
-    let t105 = p.m3 * t97;
-    let t106 = p.m3 * t98;
-    let t107 = p.m3 * fma(t98, t98, fma(t97, t97, t96 * t96));
-    let t108 = -t15 * t42;
-    let t109 = t16 * t42;
-    let t110 = fma(-t16, t39, t15 * t36);
-    let t111 = fma(p.c4z, t35, fma(p.c4y, t16, fma(p.c4x, t34, t36)));
-    let t112 = fma(p.c4z, t38, fma(p.c4y, t15, fma(p.c4x, t37, t39)));
-    let t113 = fma(p.c4z, t41, fma(p.c4x, t40, t42));
-    let t114 = fma(p.i4xz, t35, fma(p.i4xy, t16, p.i4xx * t34));
-    let t115 = fma(p.i4yz, t35, fma(p.i4yy, t16, p.i4xy * t34));
-    let t116 = fma(p.i4zz, t35, fma(p.i4yz, t16, p.i4xz * t34));
-    let t117 = fma(p.i4xz, t38, fma(p.i4xy, t15, p.i4xx * t37));
-    let t118 = fma(p.i4zz, t38, fma(p.i4yz, t15, p.i4xz * t37));
-    let t119 = p.m4 * t111;
-    let t120 = p.m4 * t112;
-    let t121 = p.m4 * t113;
-    let t122 = p.m4 * fma(t113, t113, fma(t112, t112, t111 * t111));
-    let t123 = fma(-t38, t51, t41 * t48);
-    let t124 = fma(-t41, t45, t35 * t51);
-    let t125 = fma(-t35, t48, t38 * t45);
-    let t126 = fma(p.c5z, t35, fma(p.c5x, t43, t45));
-    let t127 = fma(p.c5z, t38, fma(p.c5x, t46, t48));
-    let t128 = fma(p.c5z, t41, fma(p.c5x, t49, t51));
-    let t129 = fma(p.i5xz, t35, fma(p.i5xy, t44, p.i5xx * t43));
-    let t130 = fma(p.i5yz, t35, fma(p.i5yy, t44, p.i5xy * t43));
-    let t131 = fma(p.i5zz, t35, fma(p.i5yz, t44, p.i5xz * t43));
-    let t132 = fma(p.i5xz, t38, fma(p.i5xy, t47, p.i5xx * t46));
-    let t133 = fma(p.i5yz, t38, fma(p.i5yy, t47, p.i5xy * t46));
-    let t134 = fma(p.i5zz, t38, fma(p.i5yz, t47, p.i5xz * t46));
-    let t135 = p.m5 * t126;
-    let t136 = p.m5 * t127;
-    let t137 = p.m5 * t128;
-    let t138 = p.m5 * fma(t128, t128, fma(t127, t127, t126 * t126));
-    let t139 = fma(-t46, t60, t49 * t57);
-    let t140 = fma(-t49, t54, t43 * t60);
-    let t141 = fma(-t43, t57, t46 * t54);
-    let t142 = fma(p.c6z, t53, fma(p.c6y, t52, fma(p.c6x, t43, t54)));
-    let t143 = fma(p.c6z, t56, fma(p.c6y, t55, fma(p.c6x, t46, t57)));
-    let t144 = fma(p.c6z, t59, fma(p.c6y, t58, fma(p.c6x, t49, t60)));
-    let t145 = fma(p.i6xz, t53, fma(p.i6xy, t52, p.i6xx * t43));
-    let t146 = fma(p.i6yz, t53, fma(p.i6yy, t52, p.i6xy * t43));
-    let t147 = fma(p.i6zz, t53, fma(p.i6yz, t52, p.i6xz * t43));
-    let t148 = fma(p.i6xz, t56, fma(p.i6xy, t55, p.i6xx * t46));
-    let t149 = fma(p.i6yz, t56, fma(p.i6yy, t55, p.i6xy * t46));
-    let t150 = fma(p.i6zz, t56, fma(p.i6yz, t55, p.i6xz * t46));
-    let t151 = p.m6 * t142;
-    let t152 = p.m6 * t143;
-    let t153 = p.m6 * t144;
-    let t154 = p.m6 * fma(t144, t144, fma(t143, t143, t142 * t142));
-    let t155 = fma(-t142, t151, fma(t53, t147, fma(t52, t146, t43 * t145))) + t154;
-    let t156 = fma(-t143, t151, fma(t56, t147, fma(t55, t146, t46 * t145)));
-    let t157 = fma(-t144, t151, fma(t59, t147, fma(t58, t146, t49 * t145)));
-    let t158 = fma(-t143, t152, fma(t56, t150, fma(t55, t149, t46 * t148)) + t154);
-    let t159 = fma(-t144, t152, fma(t59, t150, fma(t58, t149, t49 * t148)));
-    let t160 = fma(
-        -t144,
-        t153,
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = p.o6x + p.c6x;
+    let t11 = p.c6z * t9;
+    let t12 = p.c6y * t8;
+    let t13 = t11 - t12;
+    let t14 = t0;
+    let t15 = t1;
+    let t16 = -t1;
+    let t17 = t2 * t14;
+    let t18 = t3 * t14;
+    let t19 = fma(-t3, t15, t17);
+    let t20 = fma(t2, t15, t18);
+    let t21 = p.o3x * t14;
+    let t22 = fma(t2, t16, -t18);
+    let t23 = fma(t3, t16, t17);
+    let t24 = fma(p.o3x, t16, p.o2z);
+    let t25 = fma(-t5, t20, t4 * t19);
+    let t26 = fma(t4, t20, t5 * t19);
+    let t27 = fma(p.o4z, t20, fma(p.o4x, t19, t21));
+    let t28 = fma(-t5, t23, t4 * t22);
+    let t29 = fma(t4, t23, t5 * t22);
+    let t30 = fma(p.o4z, t23, fma(p.o4x, t22, t24));
+    let t31 = t6 * t25;
+    let t32 = -t7 * t25;
+    let t33 = fma(p.o5x, t25, t27);
+    let t34 = t7;
+    let t35 = t6;
+    let t36 = t6 * t28;
+    let t37 = -t7 * t28;
+    let t38 = fma(p.o5x, t28, t30);
+    let t39 = fma(t9, t26, t8 * t32);
+    let t40 = fma(-t9, t32, t8 * t26);
+    let t41 = fma(p.o6x, t31, t33);
+    let t42 = t8 * t35;
+    let t43 = -t9 * t35;
+    let t44 = p.o6x * t34;
+    let t45 = fma(t9, t29, t8 * t37);
+    let t46 = fma(-t9, t37, t8 * t29);
+    let t47 = fma(p.o6x, t36, t38);
+    let t48 = p.c6y * t9;
+    let t49 = p.c6z * t8;
+    let t50 = -t48 - t49;
+    let t51 = t12 - t11;
+    let t52 = -p.o6x - p.c6x;
+    let t53 = t48 + t49;
+    let t54 = p.m4 * p.c4x;
+    let t55 = p.m4 * p.c4z;
+    let t56 = p.m5 * p.c5z;
+    let t57 = fma(p.m6, t50, -t55) - t56;
+    let t58 = -p.m4 - p.m5 - p.m6;
+    let t59 = p.m3 * p.c3x;
+    let t60 = p.m5 * p.c5x;
+    let t61 = p.m5 + p.m6;
+    let t62 = -p.o2z;
+    let t63 = fma(p.c2z, t15, p.c2x * t14);
+    let t64 = fma(p.c2z, t14, fma(p.c2x, t16, p.o2z));
+    let t65 = p.m2 * p.c2y;
+    let t66 = p.m2 * t64;
+    let t67 = p.m2 * fma(t64, t64, fma(t63, t63, p.c2y * p.c2y));
+    let t68 = -t24;
+    let t69 = fma(p.c3z, t20, fma(p.c3x, t19, t21));
+    let t70 = fma(p.c3z, t23, fma(p.c3x, t22, t24));
+    let t71 = p.m3 * p.c3y;
+    let t72 = p.m3 * t70;
+    let t73 = p.m3 * fma(t70, t70, fma(t69, t69, p.c3y * p.c3y));
+    let t74 = -t30;
+    let t75 = fma(p.c4z, t26, fma(p.c4x, t25, t27));
+    let t76 = fma(p.c4z, t29, fma(p.c4x, t28, t30));
+    let t77 = p.m4 * p.c4y;
+    let t78 = p.m4 * t76;
+    let t79 = p.m4 * fma(t76, t76, fma(t75, t75, p.c4y * p.c4y));
+    let t80 = fma(-t29, t33, t26 * t38);
+    let t81 = fma(p.c5z, t26, fma(p.c5x, t31, t33));
+    let t82 = p.c5x * t34;
+    let t83 = fma(p.c5z, t29, fma(p.c5x, t36, t38));
+    let t84 = fma(p.i5xz, t26, fma(p.i5xy, t32, p.i5xx * t31));
+    let t85 = fma(p.i5yz, t26, fma(p.i5yy, t32, p.i5xy * t31));
+    let t86 = fma(p.i5zz, t26, fma(p.i5yz, t32, p.i5xz * t31));
+    let t87 = fma(p.i5xy, t35, p.i5xx * t34);
+    let t88 = fma(p.i5yy, t35, p.i5xy * t34);
+    let t89 = p.m5 * t81;
+    let t90 = p.m5 * t82;
+    let t91 = p.m5 * t83;
+    let t92 = p.m5 * fma(t83, t83, fma(t82, t82, t81 * t81));
+    let t93 = fma(-t34, t47, t36 * t44);
+    let t94 = fma(-t36, t41, t31 * t47);
+    let t95 = fma(-t31, t44, t34 * t41);
+    let t96 = fma(p.c6z, t40, fma(p.c6y, t39, fma(p.c6x, t31, t41)));
+    let t97 = fma(p.c6z, t43, fma(p.c6y, t42, fma(p.c6x, t34, t44)));
+    let t98 = fma(p.c6z, t46, fma(p.c6y, t45, fma(p.c6x, t36, t47)));
+    let t99 = fma(p.i6xz, t40, fma(p.i6xy, t39, p.i6xx * t31));
+    let t100 = fma(p.i6yz, t40, fma(p.i6yy, t39, p.i6xy * t31));
+    let t101 = fma(p.i6zz, t40, fma(p.i6yz, t39, p.i6xz * t31));
+    let t102 = fma(p.i6xz, t43, fma(p.i6xy, t42, p.i6xx * t34));
+    let t103 = fma(p.i6yz, t43, fma(p.i6yy, t42, p.i6xy * t34));
+    let t104 = fma(p.i6zz, t43, fma(p.i6yz, t42, p.i6xz * t34));
+    let t105 = p.m6 * t96;
+    let t106 = p.m6 * t97;
+    let t107 = p.m6 * t98;
+    let t108 = p.m6 * fma(t98, t98, fma(t97, t97, t96 * t96));
+    let t109 = fma(-t96, t105, fma(t40, t101, fma(t39, t100, t31 * t99))) + t108;
+    let t110 = fma(-t97, t105, fma(t43, t101, fma(t42, t100, t34 * t99)));
+    let t111 = fma(-t98, t105, fma(t46, t101, fma(t45, t100, t36 * t99)));
+    let t112 = fma(-t97, t106, fma(t43, t104, fma(t42, t103, t34 * t102)) + t108);
+    let t113 = fma(-t98, t106, fma(t46, t104, fma(t45, t103, t36 * t102)));
+    let t114 = fma(
+        -t98,
+        t107,
         fma(
-            t59,
-            fma(p.i6zz, t59, fma(p.i6yz, t58, p.i6xz * t49)),
+            t46,
+            fma(p.i6zz, t46, fma(p.i6yz, t45, p.i6xz * t36)),
             fma(
-                t58,
-                fma(p.i6yz, t59, fma(p.i6yy, t58, p.i6xy * t49)),
-                t49 * fma(p.i6xz, t59, fma(p.i6xy, t58, p.i6xx * t49)),
+                t45,
+                fma(p.i6yz, t46, fma(p.i6yy, t45, p.i6xy * t36)),
+                t36 * fma(p.i6xz, t46, fma(p.i6xy, t45, p.i6xx * t36)),
             ),
-        ) + t154,
+        ) + t108,
     );
-    let t0_f = fma(t141, t152, fma(t49, t157, fma(t46, t156, t43 * t155)));
-    let t161 = fma(-t140, t153, t0_f);
-    let t1_f = fma(t139, t153, fma(t49, t159, fma(t46, t158, t43 * t156)));
-    let t162 = fma(-t141, t151, t1_f);
-    let t2_f = fma(t140, t151, fma(t49, t160, fma(t46, t159, t43 * t157)));
-    let t163 = fma(-t139, t152, t2_f);
-    let t164 = fma(t46, t153, fma(-t49, t152, p.m6 * t139));
-    let t165 = fma(t49, t151, fma(-t43, t153, p.m6 * t140));
-    let t166 = fma(t43, t152, fma(-t46, t151, p.m6 * t141));
-    let t167 = t74;
-    let t168 = t135 + t151;
-    let t169 = t136 + t152;
-    let t170 = t137 + t153;
-    let t171 = fma(-t126, t135, fma(t35, t131, fma(t44, t130, t43 * t129))) + t138
-        + t155;
-    let t172 = fma(-t127, t135, fma(t38, t131, fma(t47, t130, t46 * t129))) + t156;
-    let t173 = fma(-t128, t135, fma(t41, t131, fma(t50, t130, t49 * t129))) + t157;
-    let t174 = fma(-t127, t136, fma(t38, t134, fma(t47, t133, t46 * t132)) + t138)
-        + t158;
-    let t175 = fma(-t128, t136, fma(t41, t134, fma(t50, t133, t49 * t132))) + t159;
-    let t176 = fma(
-        -t128,
-        t137,
-        fma(
-            t41,
-            fma(p.i5zz, t41, fma(p.i5yz, t50, p.i5xz * t49)),
-            fma(
-                t50,
-                fma(p.i5yz, t41, fma(p.i5yy, t50, p.i5xy * t49)),
-                t49 * fma(p.i5xz, t41, fma(p.i5xy, t50, p.i5xx * t49)),
-            ),
-        ) + t138,
-    ) + t160;
-    let t3_f = fma(t125, t169, fma(t41, t173, fma(t38, t172, t35 * t171)));
-    let t177 = fma(-t124, t170, t3_f);
-    let t4_f = fma(t123, t170, fma(t41, t175, fma(t38, t174, t35 * t172)));
-    let t178 = fma(-t125, t168, t4_f);
-    let t5_f = fma(t124, t168, fma(t41, t176, fma(t38, t175, t35 * t173)));
-    let t179 = fma(-t123, t169, t5_f);
-    let t180 = fma(t38, t170, fma(-t41, t169, t123 * t167));
-    let t181 = fma(t41, t168, fma(-t35, t170, t124 * t167));
-    let t182 = fma(t35, t169, fma(-t38, t168, t125 * t167));
-    let t183 = p.m4 + t167;
-    let t184 = t119 + t168;
-    let t185 = t120 + t169;
-    let t186 = t121 + t170;
-    let t187 = fma(-t111, t119, fma(t35, t116, fma(t16, t115, t34 * t114))) + t122
-        + t171;
-    let t188 = fma(-t112, t119, fma(t38, t116, fma(t15, t115, t37 * t114))) + t172;
-    let t189 = fma(-t113, t119, fma(t41, t116, t40 * t114)) + t173;
-    let t190 = fma(
-        -t112,
-        t120,
-        fma(
-            t38,
-            t118,
-            fma(t15, fma(p.i4yz, t38, fma(p.i4yy, t15, p.i4xy * t37)), t37 * t117),
-        ) + t122,
-    ) + t174;
-    let t191 = fma(-t113, t120, fma(t41, t118, t40 * t117)) + t175;
-    let t192 = fma(t15, t186, t108 * t183);
-    let t193 = fma(-t16, t186, t109 * t183);
-    let t194 = fma(t16, t185, fma(-t15, t184, t110 * t183));
-    let t195 = p.m3 + t183;
-    let t196 = t104 + t184;
-    let t197 = t105 + t185;
-    let t198 = t106 + t186;
-    let t199 = fma(-t96, t104, fma(t26, t101, fma(t16, t100, t25 * t99))) + t107 + t187;
-    let t200 = fma(-t97, t104, fma(t29, t101, fma(t15, t100, t28 * t99))) + t188;
-    let t201 = fma(-t98, t104, fma(t32, t101, t31 * t99)) + t189;
-    let t202 = fma(
-        -t97,
-        t105,
+    let t0_f = fma(t93, t107, fma(t36, t113, fma(t34, t112, t31 * t110)));
+    let t115 = fma(-t95, t105, t0_f);
+    let t1_f = fma(t94, t105, fma(t36, t114, fma(t34, t113, t31 * t111)));
+    let t116 = fma(-t93, t106, t1_f);
+    let t117 = fma(t34, t107, fma(-t36, t106, p.m6 * t93));
+    let t118 = fma(t31, t106, fma(-t34, t105, p.m6 * t95));
+    let t119 = t61;
+    let t120 = t89 + t105;
+    let t121 = t90 + t106;
+    let t122 = t91 + t107;
+    let t123 = fma(-t83, t89, fma(t29, t86, fma(t37, t85, t36 * t84))) + t111;
+    let t124 = fma(
+        -t83,
+        t90,
+        fma(t29, fma(p.i5yz, t35, p.i5xz * t34), fma(t37, t88, t36 * t87)),
+    ) + t113;
+    let t125 = fma(
+        -t83,
+        t91,
         fma(
             t29,
-            t103,
-            fma(t15, fma(p.i3yz, t29, fma(p.i3yy, t15, p.i3xy * t28)), t28 * t102),
-        ) + t107,
-    ) + t190;
-    let t203 = fma(-t98, t105, fma(t32, t103, t31 * t102)) + t191;
-    let t204 = fma(t15, t198, t93 * t195);
-    let t205 = fma(-t16, t198, t94 * t195);
-    let t206 = p.m2 + t195;
-    let t207 = t91 + t198;
-    let t208 = fma(-t82, t89, fma(t21, t86, fma(t15, t85, t20 * t84))) + t200;
-    let t209 = fma(
-        -t78,
-        p.m1 * t78,
-        fma(p.m1, fma(t78, t78, fma(t77, t77, t76 * t76)), p.i1zz),
+            fma(p.i5zz, t29, fma(p.i5yz, t37, p.i5xz * t36)),
+            fma(
+                t37,
+                fma(p.i5yz, t29, fma(p.i5yy, t37, p.i5xy * t36)),
+                t36 * fma(p.i5xz, t29, fma(p.i5xy, t37, p.i5xx * t36)),
+            ),
+        ) + t92,
+    ) + t114;
+    let t126 = fma(t29, t124, t26 * (fma(-t82, t89, fma(t35, t85, t34 * t84)) + t110));
+    let t127 = fma(t80, t120, fma(t29, t125, t26 * t123));
+    let t128 = -t29 * t121;
+    let t129 = t26 * t121;
+    let t130 = p.m4 + t119;
+    let t131 = fma(p.m4, t75, t120);
+    let t132 = t77 + t121;
+    let t133 = t78 + t122;
+    let t134 = fma(-p.c4y, t77, p.i4yy + t79)
+        + (fma(-t82, t90, fma(t35, t88, t34 * t87) + t92) + t112);
+    let t135 = fma(-t76, t77, fma(p.i4yz, t29, p.i4xy * t28)) + t124;
+    let t136 = fma(-t27, t131, fma(t74, t133, t134));
+    let t137 = fma(t74, t130, t133);
+    let t138 = fma(t27, t130, -t131);
+    let t139 = p.m3 + t130;
+    let t140 = fma(p.m3, t69, t131);
+    let t141 = t71 + t132;
+    let t142 = t72 + t133;
+    let t143 = fma(-p.c3y, t71, p.i3yy + t73) + t134;
+    let t144 = fma(-t70, t71, fma(p.i3yz, t23, p.i3xy * t22)) + t135;
+    let t145 = fma(-t21, t140, fma(t68, t142, t143));
+    let t146 = fma(t68, t139, t142);
+    let t147 = t66 + t142;
+    let t148 = fma(
+        -p.c1z,
+        p.m1 * p.c1z,
+        fma(p.m1, fma(p.c1z, p.c1z, fma(p.c1x, p.c1x, p.c1y * p.c1y)), p.i1zz),
     )
         + (fma(
-            -t83,
-            t91,
+            -t64,
+            t66,
             fma(
-                t23,
-                fma(p.i2zz, t23, p.i2xz * t22),
-                t22 * fma(p.i2xz, t23, p.i2xx * t22),
-            ) + t92,
+                t14,
+                fma(p.i2zz, t14, p.i2xz * t16),
+                t16 * fma(p.i2xx, t16, p.i2xz * t14),
+            ) + t67,
         )
             + (fma(
-                -t98,
-                t106,
+                -t70,
+                t72,
                 fma(
-                    t32,
-                    fma(p.i3zz, t32, p.i3xz * t31),
-                    t31 * fma(p.i3xz, t32, p.i3xx * t31),
-                ) + t107,
+                    t23,
+                    fma(p.i3zz, t23, p.i3xz * t22),
+                    t22 * fma(p.i3xz, t23, p.i3xx * t22),
+                ) + t73,
             )
                 + (fma(
-                    -t113,
-                    t121,
+                    -t76,
+                    t78,
                     fma(
-                        t41,
-                        fma(p.i4zz, t41, p.i4xz * t40),
-                        t40 * fma(p.i4xz, t41, p.i4xx * t40),
-                    ) + t122,
-                ) + t176)));
-    let t210 = t16 * fma(-t94, t198, fma(t95, t197, fma(t15, t200, t16 * t199)));
-    let t211 = t15 * fma(-t95, t196, fma(t93, t198, fma(t15, t202, t16 * t200)));
-    let t212 = t16 * fma(-t109, t186, fma(t110, t185, fma(t15, t188, t16 * t187)));
-    let t213 = t15 * fma(-t110, t184, fma(t108, t186, fma(t15, t190, t16 * t188)));
-    let t214 = t16 * t177;
-    let t215 = t15 * t178;
-    let t216 = t16 * t161;
-    let t217 = t15 * t162;
-    let t218 = t5
+                        t29,
+                        fma(p.i4zz, t29, p.i4xz * t28),
+                        t28 * fma(p.i4xz, t29, p.i4xx * t28),
+                    ) + t79,
+                ) + t125)));
+    let t149 = fma(t7, t10, t6 * t51);
+    let t150 = t4
         * fma(
             p.g,
-            fma(p.o5x, -p.m5 - p.m6, -t67),
-            fma(p.g * p.m6 * t8, t64, p.g * t7 * fma(p.m6, t65, -t73)),
+            fma(p.o5x, -p.m5 - p.m6, -t54),
+            fma(p.g * p.m6 * t7, t51, p.g * t6 * fma(p.m6, t52, -t60)),
         );
-    let t219 = p.g * t6 * t70;
-    let t220 = t3 * fma(p.g, fma(p.o4x, t71, -t72), t218 + t219);
-    let t221 = fma(
+    let t151 = p.g * t5 * t57;
+    let t152 = t2 * fma(p.g, fma(p.o4x, t58, -t59), t150 + t151);
+    let t153 = fma(
         p.g,
-        fma(p.o5x, t74, t67),
-        fma(p.g * p.m6 * t8, t14, p.g * t7 * fma(p.m6, t11, t73)),
+        fma(p.o5x, t61, t54),
+        fma(p.g * p.m6 * t7, t13, p.g * t6 * fma(p.m6, t10, t60)),
     );
-    let t222 = t6 * t221;
-    let t223 = p.g * t5 * t70;
-    let t224 = fma(p.g, fma(-p.m3, p.c3z, p.o4z * t71), t222 + t223);
-    let t225 = t4 * t224;
-    let t226 = t3 * t224;
-    let t227 = t5 * t221;
-    let t228 = p.g * t6 * fma(p.m6, t66, t68 + t69);
-    let t229 = t4 * fma(p.g, fma(p.o4x, p.m4 + p.m5 + p.m6, t72), t227 + t228);
-    let t230 = t222 + t223;
-    let t231 = fma(p.g * p.m6 * t5 * t8, t63, p.g * p.m6 * t6 * t14);
-    let t232 = 1.0 / t209;
-    let t233 = fma(
-        -t79,
-        t90 + t197,
+    let t154 = t5 * t153;
+    let t155 = p.g * t4 * t57;
+    let t156 = fma(p.g, fma(-p.m3, p.c3z, p.o4z * t58), t154 + t155);
+    let t157 = t3 * t156;
+    let t158 = t2 * t156;
+    let t159 = t4 * t153;
+    let t160 = p.g * t5 * fma(p.m6, t53, t55 + t56);
+    let t161 = t3 * fma(p.g, fma(p.o4x, p.m4 + p.m5 + p.m6, t59), t159 + t160);
+    let t162 = t154 + t155;
+    let t163 = fma(p.g * p.m6 * t4 * t7, t50, p.g * p.m6 * t5 * t13);
+    let t164 = 1.0 / t148;
+    let t165 = fma(
+        -t62,
+        t65 + t141,
+        fma(-t64, t65, fma(p.i2yz, t14, p.i2xy * t16)) + t144,
+    ) * t164;
+    let t166 = fma(-t68, t141, t144) * t164;
+    let t167 = fma(-t74, t132, t135) * t164;
+    let t168 = t127 * t164;
+    let t169 = t116 * t164;
+    let t170 = fma(
+        -t148 * t165,
+        t165,
+        fma(
+            t62,
+            fma(t62, p.m2 + t139, t147),
+            fma(t62, t147, fma(-p.c2y, t65, p.i2yy + t67) + t143),
+        ),
+    );
+    let t171 = 1.0 / t170;
+    let t172 = t171 * fma(-t148 * t165, t166, fma(t62, t146, t145));
+    let t173 = t171 * fma(-t148 * t165, t167, fma(t62, t137, t136));
+    let t174 = t171 * fma(-t148 * t165, t168, fma(t62, t128, t126));
+    let t175 = t171 * fma(-t148 * t165, t169, fma(t62, t117, t115));
+    let t2_f = fma(
+        -t148 * t166,
+        t166,
+        fma(t21, fma(t21, t139, -t140), fma(t68, t146, t145)),
+    );
+    let t176 = fma(-t170 * t172, t172, t2_f);
+    let t177 = 1.0 / t176;
+    let t3_f = fma(-t148 * t166, t167, fma(t21, t138, fma(t68, t137, t136)));
+    let t178 = t177 * fma(-t170 * t172, t173, t3_f);
+    let t4_f = fma(-t148 * t166, t168, fma(t21, t129, fma(t68, t128, t126)));
+    let t179 = t177 * fma(-t170 * t172, t174, t4_f);
+    let t5_f = fma(-t148 * t166, t169, fma(t21, t118, fma(t68, t117, t115)));
+    let t180 = t177 * fma(-t170 * t172, t175, t5_f);
+    let t6_f = fma(-t148 * t167, t167, fma(t27, t138, fma(t74, t137, t136)));
+    let t181 = fma(-t176 * t178, t178, fma(-t170 * t173, t173, t6_f));
+    let t182 = 1.0 / t181;
+    let t7_f = fma(-t148 * t167, t168, fma(t27, t129, fma(t74, t128, t126)));
+    let t183 = t182 * fma(-t176 * t178, t179, fma(-t170 * t173, t174, t7_f));
+    let t8_f = fma(-t148 * t167, t169, fma(t27, t118, fma(t74, t117, t115)));
+    let t184 = t182 * fma(-t176 * t178, t180, fma(-t170 * t173, t175, t8_f));
+    let t9_f = fma(
+        -t148 * t168,
+        t168,
         fma(
             t80,
-            t89 + t196,
+            fma(t29, t120, fma(-t26, t122, t80 * t119)),
             fma(
-                t15,
-                fma(-t83, t90, fma(t23, t88, t22 * t87)) + t203,
-                t16 * (fma(-t83, t89, fma(t23, t86, t22 * t84)) + t201),
-            ),
-        ),
-    ) * t232;
-    let t234 = fma(-t93, t197, fma(t94, t196, fma(t15, t203, t16 * t201))) * t232;
-    let t235 = fma(-t108, t185, fma(t109, t184, fma(t15, t191, t16 * t189))) * t232;
-    let t236 = t179 * t232;
-    let t237 = t163 * t232;
-    let t6_f = fma(
-        t80,
-        fma(-t16, t207, t80 * t206),
-        fma(
-            t79,
-            fma(t15, t207, t79 * t206),
-            fma(
-                t15,
-                fma(
-                    t79,
-                    t207,
-                    fma(
-                        t15,
-                        fma(
-                            -t82,
-                            t90,
-                            fma(
-                                t21,
-                                t88,
-                                fma(
-                                    t15,
-                                    fma(p.i2yz, t21, fma(p.i2yy, t15, p.i2xy * t20)),
-                                    t20 * t87,
-                                ),
-                            ) + t92,
-                        ) + t202,
-                        t16 * t208,
-                    ),
-                ),
-                t16
+                t29,
+                t127,
+                t26
                     * fma(
                         -t80,
-                        t207,
+                        t122,
                         fma(
-                            t15,
-                            t208,
-                            t16
-                                * (fma(-t81, t89, fma(t19, t86, fma(t16, t85, t18 * t84)))
-                                    + t92 + t199),
+                            t29,
+                            t123,
+                            t26
+                                * (fma(-t81, t89, fma(t26, t86, fma(t32, t85, t31 * t84)))
+                                    + t92 + t109),
                         ),
                     ),
             ),
         ),
     );
-    let t238 = fma(-t209 * t233, t233, t6_f);
-    let t239 = 1.0 / t238;
-    let t240 = t239
-        * fma(-t209 * t233, t234, fma(t80, t205, fma(t79, t204, t210 + t211)));
-    let t241 = t239
-        * fma(-t209 * t233, t235, fma(t80, t193, fma(t79, t192, t212 + t213)));
-    let t242 = t239
-        * fma(-t209 * t233, t236, fma(t80, t181, fma(t79, t180, t214 + t215)));
-    let t243 = t239
-        * fma(-t209 * t233, t237, fma(t80, t165, fma(t79, t164, t216 + t217)));
-    let t7_f = fma(
-        t95,
-        fma(t16, t197, fma(-t15, t196, t95 * t195)),
-        fma(t94, t205, fma(t93, t204, t210 + t211)),
+    let t185 = fma(
+        -t181 * t183,
+        t183,
+        fma(-t176 * t179, t179, fma(-t170 * t174, t174, t9_f)),
     );
-    let t244 = fma(-t238 * t240, t240, fma(-t209 * t234, t234, t7_f));
-    let t245 = 1.0 / t244;
-    let t8_f = fma(t95, t194, fma(t94, t193, fma(t93, t192, t212 + t213)));
-    let t246 = t245 * fma(-t238 * t240, t241, fma(-t209 * t234, t235, t8_f));
-    let t9_f = fma(t95, t182, fma(t94, t181, fma(t93, t180, t214 + t215)));
-    let t247 = t245 * fma(-t238 * t240, t242, fma(-t209 * t234, t236, t9_f));
-    let t10_f = fma(t95, t166, fma(t94, t165, fma(t93, t164, t216 + t217)));
-    let t248 = t245 * fma(-t238 * t240, t243, fma(-t209 * t234, t237, t10_f));
-    let t11_f = fma(t110, t194, fma(t109, t193, fma(t108, t192, t212 + t213)));
-    let t249 = fma(
-        -t244 * t246,
-        t246,
-        fma(-t238 * t241, t241, fma(-t209 * t235, t235, t11_f)),
+    let t186 = 1.0 / t185;
+    let t10_f = fma(t95, t106, fma(t36, t111, fma(t34, t110, t31 * t109)));
+    let t11_f = fma(
+        -t148 * t168,
+        t169,
+        fma(
+            t80,
+            fma(t36, t105, fma(-t31, t107, p.m6 * t94)),
+            fma(t29, t116, t26 * fma(-t94, t107, t10_f)),
+        ),
     );
-    let t250 = 1.0 / t249;
-    let t12_f = fma(t110, t182, fma(t109, t181, fma(t108, t180, t214 + t215)));
-    let t251 = t250
+    let t187 = t186
         * fma(
-            -t244 * t246,
-            t247,
-            fma(-t238 * t241, t242, fma(-t209 * t235, t236, t12_f)),
+            -t181 * t183,
+            t184,
+            fma(-t176 * t179, t180, fma(-t170 * t174, t175, t11_f)),
         );
-    let t13_f = fma(t110, t166, fma(t109, t165, fma(t108, t164, t216 + t217)));
-    let t252 = t250
-        * fma(
-            -t244 * t246,
-            t248,
-            fma(-t238 * t241, t243, fma(-t209 * t235, t237, t13_f)),
-        );
-    let t14_f = fma(t123, t180, fma(t41, t179, fma(t38, t178, t35 * t177)));
-    let t15_f = fma(-t209 * t236, t236, fma(t125, t182, fma(t124, t181, t14_f)));
-    let t253 = fma(
-        -t249 * t251,
-        t251,
-        fma(-t244 * t247, t247, fma(-t238 * t242, t242, t15_f)),
+    let t188 = q1 - x_ref[0];
+    let t189 = q2 - x_ref[1];
+    let t190 = q3 - x_ref[2];
+    let t191 = q4 - x_ref[3];
+    let t192 = q5 - x_ref[4];
+    let t193 = q6 - x_ref[5];
+    let t194 = dq1 - x_ref[6];
+    let t195 = dq2 - x_ref[7];
+    let t196 = dq3 - x_ref[8];
+    let t197 = dq4 - x_ref[9];
+    let t198 = dq5 - x_ref[10];
+    let t199 = dq6 - x_ref[11];
+    let t12_f = fma(s4_7, t191, fma(s3_7, t190, fma(s2_7, t189, s1_7 * t188)));
+    let t13_f = fma(s7_7, t194, fma(s6_7, t193, fma(s5_7, t192, t12_f)));
+    let t14_f = fma(s7_10, t197, fma(s7_9, t196, fma(s7_8, t195, t13_f)));
+    let t200 = fma(s7_12, t199, fma(s7_11, t198, t14_f));
+    let t15_f = fma(s4_8, t191, fma(s3_8, t190, fma(s2_8, t189, s1_8 * t188)));
+    let t16_f = fma(s7_8, t194, fma(s6_8, t193, fma(s5_8, t192, t15_f)));
+    let t17_f = fma(s8_10, t197, fma(s8_9, t196, fma(s8_8, t195, t16_f)));
+    let t201 = fma(-t165, t200, fma(s8_12, t199, fma(s8_11, t198, t17_f)));
+    let t18_f = fma(s4_9, t191, fma(s3_9, t190, fma(s2_9, t189, s1_9 * t188)));
+    let t19_f = fma(s7_9, t194, fma(s6_9, t193, fma(s5_9, t192, t18_f)));
+    let t20_f = fma(s9_10, t197, fma(s9_9, t196, fma(s8_9, t195, t19_f)));
+    let t21_f = fma(-t166, t200, fma(s9_12, t199, fma(s9_11, t198, t20_f)));
+    let t202 = fma(-t172, t201, t21_f);
+    let t22_f = fma(s4_10, t191, fma(s3_10, t190, fma(s2_10, t189, s1_10 * t188)));
+    let t23_f = fma(s7_10, t194, fma(s6_10, t193, fma(s5_10, t192, t22_f)));
+    let t24_f = fma(s10_10, t197, fma(s9_10, t196, fma(s8_10, t195, t23_f)));
+    let t25_f = fma(-t167, t200, fma(s10_12, t199, fma(s10_11, t198, t24_f)));
+    let t203 = fma(-t178, t202, fma(-t173, t201, t25_f));
+    let t26_f = fma(s4_11, t191, fma(s3_11, t190, fma(s2_11, t189, s1_11 * t188)));
+    let t27_f = fma(s7_11, t194, fma(s6_11, t193, fma(s5_11, t192, t26_f)));
+    let t28_f = fma(s10_11, t197, fma(s9_11, t196, fma(s8_11, t195, t27_f)));
+    let t29_f = fma(-t168, t200, fma(s11_12, t199, fma(s11_11, t198, t28_f)));
+    let t204 = fma(-t183, t203, fma(-t179, t202, fma(-t174, t201, t29_f)));
+    let t30_f = fma(
+        -t170 * t175,
+        t175,
+        fma(-t148 * t169, t169, fma(p.m6, fma(p.c6y, p.c6y, p.c6z * p.c6z), p.i6xx)),
     );
-    let t254 = 1.0 / t253;
-    let t16_f = fma(t123, t164, fma(t41, t163, fma(t38, t162, t35 * t161)));
-    let t17_f = fma(-t209 * t236, t237, fma(t125, t166, fma(t124, t165, t16_f)));
-    let t255 = t254
-        * fma(
-            -t249 * t251,
-            t252,
-            fma(-t244 * t247, t248, fma(-t238 * t242, t243, t17_f)),
-        );
-    let t256 = q1 - x_ref[0];
-    let t257 = q2 - x_ref[1];
-    let t258 = q3 - x_ref[2];
-    let t259 = q4 - x_ref[3];
-    let t260 = q5 - x_ref[4];
-    let t261 = q6 - x_ref[5];
-    let t262 = dq1 - x_ref[6];
-    let t263 = dq2 - x_ref[7];
-    let t264 = dq3 - x_ref[8];
-    let t265 = dq4 - x_ref[9];
-    let t266 = dq5 - x_ref[10];
-    let t267 = dq6 - x_ref[11];
-    let t18_f = fma(s4_7, t259, fma(s3_7, t258, fma(s2_7, t257, s1_7 * t256)));
-    let t19_f = fma(s7_7, t262, fma(s6_7, t261, fma(s5_7, t260, t18_f)));
-    let t20_f = fma(s7_10, t265, fma(s7_9, t264, fma(s7_8, t263, t19_f)));
-    let t268 = fma(s7_12, t267, fma(s7_11, t266, t20_f));
-    let t21_f = fma(s4_8, t259, fma(s3_8, t258, fma(s2_8, t257, s1_8 * t256)));
-    let t22_f = fma(s7_8, t262, fma(s6_8, t261, fma(s5_8, t260, t21_f)));
-    let t23_f = fma(s8_10, t265, fma(s8_9, t264, fma(s8_8, t263, t22_f)));
-    let t269 = fma(-t233, t268, fma(s8_12, t267, fma(s8_11, t266, t23_f)));
-    let t24_f = fma(s4_9, t259, fma(s3_9, t258, fma(s2_9, t257, s1_9 * t256)));
-    let t25_f = fma(s7_9, t262, fma(s6_9, t261, fma(s5_9, t260, t24_f)));
-    let t26_f = fma(s9_10, t265, fma(s9_9, t264, fma(s8_9, t263, t25_f)));
-    let t27_f = fma(-t234, t268, fma(s9_12, t267, fma(s9_11, t266, t26_f)));
-    let t270 = fma(-t240, t269, t27_f);
-    let t28_f = fma(s4_10, t259, fma(s3_10, t258, fma(s2_10, t257, s1_10 * t256)));
-    let t29_f = fma(s7_10, t262, fma(s6_10, t261, fma(s5_10, t260, t28_f)));
-    let t30_f = fma(s10_10, t265, fma(s9_10, t264, fma(s8_10, t263, t29_f)));
-    let t31_f = fma(-t235, t268, fma(s10_12, t267, fma(s10_11, t266, t30_f)));
-    let t271 = fma(-t246, t270, fma(-t241, t269, t31_f));
-    let t32_f = fma(s4_11, t259, fma(s3_11, t258, fma(s2_11, t257, s1_11 * t256)));
-    let t33_f = fma(s7_11, t262, fma(s6_11, t261, fma(s5_11, t260, t32_f)));
-    let t34_f = fma(s10_11, t265, fma(s9_11, t264, fma(s8_11, t263, t33_f)));
-    let t35_f = fma(-t236, t268, fma(s11_12, t267, fma(s11_11, t266, t34_f)));
-    let t272 = fma(-t251, t271, fma(-t247, t270, fma(-t242, t269, t35_f)));
-    let t36_f = fma(
-        -t238 * t243,
-        t243,
-        fma(-t209 * t237, t237, fma(p.m6, fma(p.c6y, p.c6y, p.c6z * p.c6z), p.i6xx)),
-    );
-    let t37_f = fma(s4_12, t259, fma(s3_12, t258, fma(s2_12, t257, s1_12 * t256)));
-    let t38_f = fma(s7_12, t262, fma(s6_12, t261, fma(s5_12, t260, t37_f)));
-    let t39_f = fma(s10_12, t265, fma(s9_12, t264, fma(s8_12, t263, t38_f)));
-    let t40_f = fma(-t237, t268, fma(s12_12, t267, fma(s11_12, t266, t39_f)));
-    let t41_f = fma(-t252, t271, fma(-t248, t270, fma(-t243, t269, t40_f)));
-    let t273 = (1.0
+    let t31_f = fma(s4_12, t191, fma(s3_12, t190, fma(s2_12, t189, s1_12 * t188)));
+    let t32_f = fma(s7_12, t194, fma(s6_12, t193, fma(s5_12, t192, t31_f)));
+    let t33_f = fma(s10_12, t197, fma(s9_12, t196, fma(s8_12, t195, t32_f)));
+    let t34_f = fma(-t169, t200, fma(s12_12, t199, fma(s11_12, t198, t33_f)));
+    let t35_f = fma(-t184, t203, fma(-t180, t202, fma(-t175, t201, t34_f)));
+    let t205 = (1.0
         / fma(
-            -t253 * t255,
-            t255,
-            fma(-t249 * t252, t252, fma(-t244 * t248, t248, t36_f)),
-        )) * fma(-t255, t272, t41_f);
-    let t274 = fma(-t255, t273, t254 * t272);
-    let t275 = fma(-t252, t273, fma(-t251, t274, t250 * t271));
-    let t276 = fma(-t248, t273, fma(-t247, t274, fma(-t246, t275, t245 * t270)));
-    let t42_f = fma(-t242, t274, fma(-t241, t275, fma(-t240, t276, t239 * t269)));
-    let t277 = fma(-t243, t273, t42_f);
-    let t43_f = fma(-t235, t275, fma(-t234, t276, fma(-t233, t277, t232 * t268)));
+            -t185 * t187,
+            t187,
+            fma(-t181 * t184, t184, fma(-t176 * t180, t180, t30_f)),
+        )) * fma(-t187, t204, t35_f);
+    let t206 = fma(-t187, t205, t186 * t204);
+    let t207 = fma(-t184, t205, fma(-t183, t206, t182 * t203));
+    let t208 = fma(-t180, t205, fma(-t179, t206, fma(-t178, t207, t177 * t202)));
+    let t36_f = fma(-t174, t206, fma(-t173, t207, fma(-t172, t208, t171 * t201)));
+    let t209 = fma(-t175, t205, t36_f);
+    let t37_f = fma(-t167, t207, fma(-t166, t208, fma(-t165, t209, t164 * t200)));
     [
-        -(1.0 / p.r_weight[0]) * fma(-t237, t273, fma(-t236, t274, t43_f)),
+        -(1.0 / p.r_weight[0]) * fma(-t169, t205, fma(-t168, t206, t37_f)),
         fma(
             -1.0 / p.r_weight[1],
-            t277,
+            t209,
             fma(
-                t2,
-                fma(-p.g * p.m2, p.c2z, t226 + t229),
-                t1
+                t1,
+                fma(-p.g * p.m2, p.c2z, t158 + t161),
+                t0
                     * fma(
                         p.g,
                         fma(-p.m2, p.c2x, p.o3x * (-p.m3 - p.m4 - p.m5 - p.m6)),
-                        t220 + t225,
+                        t152 + t157,
                     ),
             ),
         ),
-        fma(-1.0 / p.r_weight[2], t276, fma(t2, t226 + t229, t1 * (t220 + t225))),
+        fma(-1.0 / p.r_weight[2], t208, fma(t1, t158 + t161, t0 * (t152 + t157))),
         fma(
             -1.0 / p.r_weight[3],
-            t275,
+            t207,
             fma(
-                t2,
-                fma(t4, t227 + t228, t3 * t230),
-                t1 * fma(t4, t230, t3 * (t218 + t219)),
+                t1,
+                fma(t3, t159 + t160, t2 * t162),
+                t0 * fma(t3, t162, t2 * (t150 + t151)),
             ),
         ),
         fma(
             -1.0 / p.r_weight[4],
-            t274,
+            t206,
             p.g
                 * fma(
-                    p.m5 * p.c5x * t8,
-                    fma(t2, fma(-t4, t6, t3 * t5), t1 * fma(t4, t5, t3 * t6)),
+                    p.m5 * p.c5x * t7,
+                    fma(t1, fma(-t3, t5, t2 * t4), t0 * fma(t3, t4, t2 * t5)),
                     p.m6
                         * fma(
-                            t2,
-                            fma(t4 * t6, fma(t7, t14, t8 * t65), t3 * t5 * t75),
-                            t1 * fma(t4 * t5, t75, t3 * t6 * t75),
+                            t1,
+                            fma(t3 * t5, fma(t7, t52, t6 * t13), t2 * t4 * t149),
+                            t0 * fma(t3 * t4, t149, t2 * t5 * t149),
                         ),
                 ),
         ),
         fma(
             -1.0 / p.r_weight[5],
-            t273,
+            t205,
             fma(
-                t2,
+                t1,
                 fma(
-                    t4,
-                    fma(p.g * p.m6 * t6 * t8, t66, p.g * p.m6 * t5 * t14),
-                    t3 * t231,
+                    t3,
+                    fma(p.g * p.m6 * t5 * t7, t53, p.g * p.m6 * t4 * t13),
+                    t2 * t163,
                 ),
-                t1
+                t0
                     * fma(
-                        t4,
-                        t231,
-                        t3 * fma(p.g * p.m6 * t6 * t8, t63, p.g * p.m6 * t5 * t64),
+                        t3,
+                        t163,
+                        t2 * fma(p.g * p.m6 * t5 * t7, t50, p.g * p.m6 * t4 * t51),
                     ),
             ),
         ),

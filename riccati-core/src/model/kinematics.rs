@@ -58,7 +58,7 @@ pub struct Derived {
     pub mass: Vec<Vec<Id>>,
     /// V(q)
     pub potential: Id,
-    /// The links in the world frame, for the recursive forms of M and C
+    /// The links in link 1's frame, for the recursive forms of M and C
     /// (`crate::opt::recursive`).
     pub bodies: Vec<Body>,
 }
@@ -68,17 +68,20 @@ pub type Mat3 = [[Id; 3]; 3];
 /// A 3-vector of expressions.
 pub type Vec3 = [Id; 3];
 
-/// One link in the world frame (frame 0): its pose, as the forward product
-/// W_k = W_{k−1} X_k, its joint axis, and its constant inertial data.
+/// One link in the frame of link 1 (the reference frame of
+/// `crate::opt::recursive`; M and C do not depend on its choice, and in it
+/// no pose depends on q₁): its pose, as the forward product
+/// W_k = W_{k−1} X_k from W₁ = 1, its joint axis, and its constant
+/// inertial data.
 #[derive(Clone, Debug)]
 pub struct Body {
-    /// Rotation of frame k in the world.
+    /// Rotation of frame k in the reference frame.
     pub rot: Mat3,
-    /// Origin of frame k in the world.
+    /// Origin of frame k in the reference frame.
     pub pos: Vec3,
-    /// The joint axis (unit) in the world.
+    /// The joint axis (unit) in the reference frame.
     pub axis: Vec3,
-    /// A point of the joint axis in the world (the origin of its frame).
+    /// A point of the joint axis in the reference frame (the origin of its frame).
     pub axis_point: Vec3,
     /// Revolute (else prismatic).
     pub revolute: bool,
@@ -446,10 +449,23 @@ pub fn derive<L: Lower>(low: &mut L, def: &KinDef) -> Result<Derived, Errors> {
     })
 }
 
-/// The links in the world frame, each pose one product with its parent's.
+/// The links in link 1's frame, each pose one product with its parent's.
 fn world_bodies<L: Lower>(d: &mut Deriver<'_, L>, links: &[Link]) -> Vec<Body> {
-    let mut world = vec![d.identity()];
-    for link in links {
+    // The reference frame is link 1's: nothing in it depends on q₁, and the
+    // base is X₁⁻¹ = (Rᵀ, −Rᵀp).
+    let Some(first) = links.first() else {
+        return Vec::new();
+    };
+    let mut base = first.x;
+    for i in 0..3 {
+        for j in 0..3 {
+            base.r[i][j] = first.x.r[j][i];
+        }
+    }
+    let rtp = d.mat_t_vec(&first.x.r, &first.x.p);
+    base.p = rtp.map(|e| d.ctx().neg(e));
+    let mut world = vec![base, d.identity()];
+    for link in &links[1..] {
         let parent = *world.last().expect("the base frame");
         let mut pose = d.compose(&parent, &link.x);
         // Every later pose and every body quantity builds on these entries:

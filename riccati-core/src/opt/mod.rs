@@ -49,7 +49,19 @@ pub fn optimize(model: &mut Model) -> Result<Dynamics, Errors> {
     let coriolis_derived = model.coriolis.is_none();
     let mut coriolis = match &model.coriolis {
         Some(c) => c.clone(),
-        None => christoffel(ctx, &mass, &model.q, &model.dq, &p),
+        None => {
+            let mut c = christoffel(ctx, &mass, &model.q, &model.dq);
+            // Expanding and refactoring the Christoffel sums pays for
+            // written M (planar 7-link C: 1749 → 780 operations) but did not
+            // change one operation on any kinematics arm (the committed ones
+            // and the generic 7- and 14-joint chains), whose M entries are
+            // already expanded; there it cost 3 s of the 14-joint chain's
+            // generation, and the recursive candidate competes instead.
+            if model.bodies.is_none() {
+                cheaper_matrix(ctx, &mut c, &p);
+            }
+            c
+        }
     };
     if let Some(bodies) = &model.bodies {
         let (rm, rc) = recursive::mass_and_coriolis(ctx, bodies, &model.dq);
@@ -179,13 +191,7 @@ fn cheaper_matrix(ctx: &mut Ctx, m: &mut [Vec<Id>], params: &[Id]) {
 
 /// C from M by the Christoffel symbols of the first kind:
 /// C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ, for which Ṁ − 2C is skew.
-pub fn christoffel(
-    ctx: &mut Ctx,
-    mass: &[Vec<Id>],
-    q: &[Id],
-    dq: &[Id],
-    params: &[Id],
-) -> Vec<Vec<Id>> {
+pub fn christoffel(ctx: &mut Ctx, mass: &[Vec<Id>], q: &[Id], dq: &[Id]) -> Vec<Vec<Id>> {
     let n = q.len();
     let syms: Vec<_> = q
         .iter()
@@ -218,6 +224,5 @@ pub fn christoffel(
             c[k][j] = ctx.add(&terms);
         }
     }
-    cheaper_matrix(ctx, &mut c, params);
     c
 }

@@ -6,7 +6,8 @@
 //! is one or two 6-vector dot products with quantities computed once per
 //! link, where the closed forms grow with the length of the chain.
 //!
-//! Spatial vectors are in the world frame, about its origin: a motion is
+//! Spatial vectors are in the common frame of the bodies (link 1's, see
+//! [`Body`]), about its origin: a motion is
 //! (ω, v_O), a force (n_O, f), a rigid-body inertia (m, h = m c, Ī) with Ī
 //! the rotational inertia about the origin. With Sᵢ the motion of joint i,
 //! vₖ the velocity of body k, Ṡᵢ = vᵢ × Sᵢ, and, summed over the bodies
@@ -192,8 +193,8 @@ impl Alg<'_> {
         }
     }
 
-    /// The body's inertia about the world origin, and its centre of mass c
-    /// and rotational inertia about c in the world.
+    /// The body's inertia about the origin, and its centre of mass c
+    /// and rotational inertia about c in the common frame.
     fn body_inertia(&mut self, b: &Body) -> (Inertia, Vec3, Mat3) {
         let rc = self.mat_vec(&b.rot, &b.com);
         let c = self.add3(&b.pos, &rc);
