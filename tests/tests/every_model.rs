@@ -393,3 +393,74 @@ fn recursive_mass_and_coriolis_equal_the_closed_forms() {
         "only {checked} models have a kinematics block"
     );
 }
+
+/// The Jacobians differentiate whichever forms the optimiser chose; for a
+/// kinematics arm those are (mostly) the recursive ones, which the
+/// committed models with Jacobians do not use. The UR5 with
+/// `jacobians: true`: ∂ẋ/∂x and ∂Ṡ/∂x against central differences of ẋ
+/// and Ṡ, evaluated by the engine at random states.
+#[test]
+fn jacobians_through_the_recursive_forms_match_finite_differences() {
+    use riccati_core::expr::Node;
+    let text = std::fs::read_to_string(xtask::workspace_root().join("arm-models/src/ur5.rs"))
+        .unwrap()
+        .replace("jacobians: false", "jacobians: true");
+    let (mut model, dy) = riccati_core::dynamics_from_file(&text).unwrap().remove(0);
+    let shared = model
+        .ctx
+        .reachable(&dy.coriolis.iter().flatten().copied().collect::<Vec<_>>())
+        .into_iter()
+        .filter(|&id| matches!(model.ctx.node(id), Node::Share(_)))
+        .count();
+    assert!(shared > 0, "C of the UR5 is no longer the recursive form");
+    let sys = riccati_core::system::System::build(&mut model, &dy);
+    let n = sys.state;
+    let flat = |m: &[Vec<riccati_core::expr::Id>]| m.iter().flatten().copied().collect::<Vec<_>>();
+    let mut outs = sys.dynamics.clone();
+    outs.extend(&sys.riccati);
+    outs.extend(flat(&sys.dynamics_jacobian_x));
+    outs.extend(flat(&sys.riccati_jacobian_x));
+    let ev = Evaluator::new(&model.ctx, &outs);
+    let sym = |id| model.ctx.as_sym(id).unwrap().index();
+    let mut rng = Rng::new(0x0fd5);
+    for _ in 0..20 {
+        // every symbol (weights, S, u, x) random, the parameters at their defaults
+        let mut env: Vec<f64> = (0..model.ctx.symbol_count())
+            .map(|_| rng.uniform(0.5, 1.5))
+            .collect();
+        for (&p, (_, v)) in model.p.iter().zip(&model.params) {
+            env[sym(p)] = *v;
+        }
+        for &x in &sys.x {
+            env[sym(x)] = rng.uniform(-2.0, 2.0);
+        }
+        let v = ev.eval(&env);
+        let (nd, nr) = (sys.dynamics.len(), sys.riccati.len());
+        let f = |e: &[f64]| {
+            let v = ev.eval(e);
+            v[..nd + nr].to_vec()
+        };
+        let jd = &v[nd + nr..nd + nr + nd * n];
+        let jr = &v[nd + nr + nd * n..];
+        for (k, &xk) in sys.x.iter().enumerate() {
+            let h = 1e-6;
+            let (mut ep, mut em) = (env.clone(), env.clone());
+            ep[sym(xk)] += h;
+            em[sym(xk)] -= h;
+            let (fp, fm) = (f(&ep), f(&em));
+            let scale = v[..nd + nr].iter().fold(1.0f64, |m, x| m.max(x.abs()));
+            for i in 0..nd + nr {
+                let fd = (fp[i] - fm[i]) / (2.0 * h);
+                let exact = if i < nd {
+                    jd[i * n + k]
+                } else {
+                    jr[(i - nd) * n + k]
+                };
+                assert!(
+                    (fd - exact).abs() <= 1e-7 * scale.max(exact.abs()),
+                    "output {i}, d/dx{k}: exact {exact}, finite difference {fd}"
+                );
+            }
+        }
+    }
+}
