@@ -348,15 +348,76 @@ fn the_documented_signatures_are_the_generated_ones() {
     }
 }
 
+/// Arms beside the committed ones for the recursion test: the conventions,
+/// joint types and inertias the committed kinematics models leave out
+/// (modified DH; a prismatic joint in DH and URDF frames; tilted axes and
+/// rpy; full inertia tensors).
+fn synthetic_kinematics_arms() -> Vec<String> {
+    let full_inertia = |t: String| {
+        (1..=5).fold(t, |t, i| {
+            t.replace(
+                &format!("inertia: [i{i}xx, 0, 0, i{i}yy, 0, i{i}zz]"),
+                &format!("inertia: [i{i}xx, 0.001, -0.002, i{i}yy, 0.0015, i{i}zz]"),
+            )
+        })
+    };
+    let chain = xtask::bench::spatial_chain_model(5);
+    let modified = full_inertia(chain.replace("dh_standard", "dh_modified"));
+    let prismatic = full_inertia(chain.replace(
+        "{ joint: revolute, dh: [a3,",
+        "{ joint: prismatic, dh: [a3,",
+    ));
+    let urdf = "derive_riccati::arm! {
+    name: urdf4,
+    joints: [q1, q2, q3, q4],
+    params: { g: 9.81, m: 1.5 },
+    kinematics: {
+        gravity: [0, -1, -g],
+        convention: urdf,
+        links: [
+            { joint: revolute, xyz: [0, 0, 0.3], rpy: [0.1, 0, 0.2], axis: [0, 0, 1],
+              mass: m, com: [0.01, 0.02, 0.1], inertia: [0.02, 0.001, 0, 0.025, 0.002, 0.015] },
+            { joint: prismatic, xyz: [0.1, 0, 0.2], rpy: [0, pi/2, 0], axis: [0.6, 0, 0.8],
+              mass: 1.2, com: [0, 0.05, 0.1], inertia: [0.01, 0, 0.001, 0.02, 0, 0.015] },
+            { joint: revolute, xyz: [0, 0.2, 0.1], rpy: [0.3, -0.2, 0], axis: [0, 0.6, 0.8],
+              mass: 0.8, com: [0.1, 0, 0], inertia: [0.005, 0, 0, 0.01, 0.0005, 0.008] },
+            { joint: revolute, xyz: [0.15, 0, 0], rpy: [0, 0, pi/2], axis: [1, 0, 0],
+              mass: 0.4, com: [0.02, 0.01, 0], inertia: [0.002, 0, 0, 0.003, 0, 0.002] },
+        ],
+    },
+    q_weight: [1, 1, 1, 1, 1, 1, 1, 1],
+    r_weight: [1, 1, 1, 1],
+    jacobians: false,
+}
+"
+    .to_string();
+    assert!(modified.contains("dh_modified") && modified.contains("i3yy, 0.0015"));
+    assert!(prismatic.contains("joint: prismatic"));
+    vec![modified, prismatic, urdf]
+}
+
 /// The composite-rigid-body forms of M and C (`opt::recursive`) equal the
 /// closed forms: M as derived link by link, C by the Christoffel sum of
 /// that M ([`tests::Oracle`]), at random states and the parameter defaults,
-/// on every model with a `kinematics` block.
+/// on every committed model with a `kinematics` block and on
+/// [`synthetic_kinematics_arms`].
 #[test]
 fn recursive_mass_and_coriolis_equal_the_closed_forms() {
+    let mut models: Vec<(String, riccati_core::model::Model)> = model_files()
+        .into_iter()
+        .map(|f| {
+            let m = load_model(&f);
+            (f, m)
+        })
+        .collect();
+    for text in synthetic_kinematics_arms() {
+        let mut ms = riccati_core::models_from_file(&text)
+            .unwrap_or_else(|e| panic!("{}", e.render("synthetic arm")));
+        let m = ms.remove(0);
+        models.push((m.name.clone(), m));
+    }
     let mut checked = 0;
-    for file in model_files() {
-        let mut model = load_model(&file);
+    for (file, mut model) in models {
         let Some(bodies) = model.bodies.clone() else {
             continue;
         };
@@ -389,7 +450,7 @@ fn recursive_mass_and_coriolis_equal_the_closed_forms() {
         checked += 1;
     }
     assert!(
-        checked >= 6,
+        checked >= 9,
         "only {checked} models have a kinematics block"
     );
 }
