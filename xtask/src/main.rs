@@ -137,6 +137,10 @@ enum Task {
         out: Option<String>,
     },
     /// Generated Rust vs nalgebra vs CasADi C -> target/bench/report.md and docs/benchmarks.md.
+    ///
+    /// Runs the benchmark twice: with the baseline flags, and with
+    /// `-C target-cpu=native` against gcc `-march=native` (FMA where the CPU
+    /// has it), and times Pinocchio where the venv has it.
     #[command(after_help = "Example:\n  cargo xtask bench")]
     Bench,
     /// Prepare the benchmark's models (run by `bench` in a release build).
